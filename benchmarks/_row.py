@@ -1,0 +1,30 @@
+"""The row type every benchmark module returns."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Row:
+    """One line of the benchmark table.
+
+    ``met`` is None when there is no target; ``ratio`` is None when no peer ran.
+    """
+
+    name: str
+    value: float
+    unit: str
+    target: str = ""
+    met: bool | None = None
+    ratio: float | None = None
+    note: str = ""
+
+    def value_text(self) -> str:
+        return f"{self.value:.4g} {self.unit}"
+
+    def met_text(self) -> str:
+        return "" if self.met is None else ("yes" if self.met else "NO")
+
+    def ratio_text(self) -> str:
+        return "" if self.ratio is None else f"{self.ratio:.3g}"

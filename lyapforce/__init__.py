@@ -1,0 +1,68 @@
+"""lyapforce: certified gains for a force/position controller in elastic contact.
+
+Implements and checks S. Chiaverini and B. Siciliano, *On the stability of a
+force/position control scheme for robot manipulators*: the parallel law (16)
+(PD on position + gravity compensation + force feed-forward + PI on force) and
+its Lyapunov proof, eqs. (26)-(43).
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+from .errors import (
+    CertificateError,
+    InfeasibleError,
+    LyapforceError,
+    RobotModelError,
+    SimulationError,
+    SingularWorkspaceError,
+    SolverError,
+    SolverInaccurateWarning,
+    SpecError,
+)
+from .spec import (
+    DesignSpec,
+    Environment,
+    GainLimits,
+    Gains,
+    PlantBounds,
+    Problem,
+    Range,
+    RobotSpec,
+    SimulationSpec,
+    Task,
+    Workspace,
+    default_problem,
+    load_problem,
+    problem_from_dict,
+)
+
+__all__ = [
+    "__version__",
+    # errors
+    "LyapforceError",
+    "SpecError",
+    "RobotModelError",
+    "SingularWorkspaceError",
+    "SolverError",
+    "InfeasibleError",
+    "CertificateError",
+    "SimulationError",
+    "SolverInaccurateWarning",
+    # specs
+    "Gains",
+    "PlantBounds",
+    "Environment",
+    "Task",
+    "Range",
+    "GainLimits",
+    "DesignSpec",
+    "RobotSpec",
+    "Workspace",
+    "SimulationSpec",
+    "Problem",
+    "load_problem",
+    "problem_from_dict",
+    "default_problem",
+]

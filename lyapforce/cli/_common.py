@@ -1,0 +1,52 @@
+"""Helpers shared by the CLI commands: error mapping, JSON output, problem loading."""
+
+from __future__ import annotations
+
+import functools
+import json
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar
+
+import typer
+
+from ..errors import LyapforceError
+from ..spec import Problem, default_problem, load_problem, to_dict
+
+__all__ = ["guarded", "emit_json", "fail", "load_problem_arg", "USAGE_ERROR"]
+
+#: Exit code for usage and input errors (bad flags, bad values, bad files).
+USAGE_ERROR = 2
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def fail(message: str, code: int = USAGE_ERROR) -> None:
+    """Print ``error: message`` on stderr and exit with ``code`` (no traceback)."""
+    typer.echo(f"error: {message}", err=True)
+    raise typer.Exit(code)
+
+
+def guarded(fn: F) -> F:
+    """Decorator for command bodies: a :class:`LyapforceError` becomes a message and exit code 2."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return fn(*args, **kwargs)
+        except LyapforceError as exc:
+            fail(str(exc))
+
+    return wrapper  # type: ignore[return-value]
+
+
+def emit_json(obj: Any) -> None:
+    """Write ``obj`` (a dataclass, dict or list) as indented JSON on stdout."""
+    sys.stdout.write(json.dumps(to_dict(obj), indent=2, allow_nan=False))
+    sys.stdout.write("\n")
+
+
+def load_problem_arg(path: Path | None) -> Problem:
+    """The problem named on the command line, or the built-in default when ``path`` is None."""
+    return default_problem() if path is None else load_problem(path)

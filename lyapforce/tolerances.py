@@ -1,0 +1,37 @@
+"""Named numerical tolerances, one per kind of check, in one place.
+
+Modules and tests import these names instead of writing literals, so that a
+tolerance is stated once and can be found. Add new constants under the heading
+of the module that owns them.
+"""
+
+from __future__ import annotations
+
+# --- certificates (conditions, synthesis) ---------------------------------------------
+#: A certificate matrix counts as positive definite when its smallest eigenvalue is
+#: at least this fraction of its largest absolute eigenvalue (numpy ``eigvalsh``).
+CERTIFICATE_EIG_RTOL = 1e-9
+
+#: Primal feasibility tolerance requested from conic solvers (Clarabel, SCS).
+SOLVER_FEAS_TOL = 1e-8
+
+# --- symbolic cross-checks -------------------------------------------------------------
+#: Relative residual accepted when a sympy identity is evaluated in floating point.
+SYMBOLIC_NUMERIC_RTOL = 1e-9
+
+# --- robot models ------------------------------------------------------------------------
+#: Relative error accepted between an analytic derivative and central finite differences.
+FINITE_DIFFERENCE_RTOL = 1e-5
+
+#: Absolute residual accepted for the skew-symmetry of Bdot - 2C, eq. (5).
+SKEW_SYMMETRY_ATOL = 1e-8
+
+#: Configurations with sigma_min(J) below this (metres per radian) are refused as singular.
+SIGMA_MIN_J_THRESHOLD = 0.02
+
+# --- simulation --------------------------------------------------------------------------
+#: Relative force error |f - f_d| / |f_d| accepted at the end of a converging run.
+FINAL_FORCE_RTOL = 1e-2
+
+#: Distance (m) to the predicted equilibrium x_inf, eq. (12), accepted at the end of a run.
+FINAL_POSITION_ATOL = 1e-3
