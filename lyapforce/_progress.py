@@ -50,7 +50,8 @@ def progress_bar(total: int, description: str, *, show: bool | None = None) -> I
         yield _Null()
         return
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress as RichProgress, TimeElapsedColumn
+    from rich.progress import BarColumn, MofNCompleteColumn, TimeElapsedColumn
+    from rich.progress import Progress as RichProgress
 
     with RichProgress(
         "[progress.description]{task.description}",
