@@ -576,7 +576,14 @@ def default_problem() -> Problem:
 
 
 def to_dict(obj: Any) -> Any:
-    """JSON-ready ``asdict`` of a spec or result dataclass (tuples become lists)."""
+    """JSON-ready form of a spec or result.
+
+    Parameters
+    ----------
+    obj : dataclass instance, mapping, sequence or scalar
+        Dataclasses go through :func:`dataclasses.asdict`; tuples and arrays become lists,
+        numpy scalars become Python scalars, non-finite floats become ``None``.
+    """
     if hasattr(obj, "__dataclass_fields__"):
         return _jsonable(asdict(obj))
     return _jsonable(obj)
