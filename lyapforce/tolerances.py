@@ -35,3 +35,26 @@ FINAL_FORCE_RTOL = 1e-2
 
 #: Distance (m) to the predicted equilibrium x_inf, eq. (12), accepted at the end of a run.
 FINAL_POSITION_ATOL = 1e-3
+
+# --- linear, polytopic, attraction, sampled (beyond the paper) ---------------------------
+#: The linearised loop counts as stable when max Re(eig) < -this * max |eig| (continuous time).
+LINEAR_STABILITY_RTOL = 1e-9
+
+#: When bounds give no lambda_min, the inertia samples of ``lyapforce.linear`` use
+#: lambda_max times this fraction as the smallest eigenvalue of B.
+LINEAR_LAMBDA_MIN_FALLBACK_FRACTION = 1e-2
+
+#: An SDP Lyapunov certificate is accepted when, re-checked in numpy, X's smallest
+#: eigenvalue and -(F^T X + X F + 2 alpha X)'s smallest eigenvalue both exceed this fraction
+#: of the respective largest absolute eigenvalue.
+POLYTOPIC_RECHECK_RTOL = 1e-7
+
+#: Margin imposed inside the SDP: F^T X + X F + 2 alpha X <= -margin * I with X >= I
+#: (in balanced coordinates), so that the numeric re-check has room.
+POLYTOPIC_LMI_MARGIN = 1e-6
+
+#: The sampled-data loop counts as stable when its spectral radius is below 1 - this.
+SAMPLED_SPECTRAL_RTOL = 1e-9
+
+#: Relative width at which the bisection for the largest sample period T stops.
+SAMPLED_BISECTION_RTOL = 1e-4

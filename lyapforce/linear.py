@@ -1,0 +1,656 @@
+"""The linearised closed loop: exact stability against the certified region.
+
+Linearising the closed loop (26)-(27) at its equilibrium ``z = 0`` (where ``ẋ = 0``, so the
+Coriolis term ``C(x, ẋ)`` vanishes and ``B = B(x∞)`` is constant) gives
+
+.. math::
+
+    \\dot z = F_0(B, k)\\, z, \\qquad
+    F_0 = \\begin{pmatrix} -k_D B^{-1} & B^{-1}(k_P I + k'_F k n n^T) & k_I k B^{-1} n \\\\
+    -I & 0 & 0 \\\\ 0^T & n^T & 0 \\end{pmatrix},
+
+with ``z = (ẋ, e, s_n)`` and ``k'_F = 1 + k_F``. For an isotropic inertia ``B = βI`` the loop
+splits into one normal and two tangential channels with characteristic polynomials
+
+.. math::
+
+    \\beta s^3 + k_D s^2 + (k_P + k'_F k) s + k_I k \\quad\\text{(normal)}, \\qquad
+    \\beta s^2 + k_D s + k_P \\quad\\text{(tangential)},
+
+so Routh–Hurwitz gives the exact stability condition ``k_D (k_P + k'_F k) > β k_I k``
+(every coefficient being positive already). It is tightest at ``β = λ_M`` and ``k = k_max``:
+the exact isotropic region is ``k_D (k_P / k_max + 1 + k_F) > λ_M k_I``.
+
+Compared with the paper's sufficient conditions (41)–(43) (with the erratum
+``k_P > ρ² λ_M``) this is what they give away: the certificate needs
+``k_I / (1 + k_F) < ρ < k_D / (λ_M + Φ/2 + k_D²/(4 k_P))``, i.e. it drops the helpful
+``k_P / k`` term and charges ``k_D² / (4 k_P)`` and ``Φ/2``. :func:`region_comparison`
+measures the share of the stable gain set the certificate covers.
+
+For a general (anisotropic, not aligned with n) inertia there is no such factorisation;
+:func:`linearized_verdict` then computes eigenvalues of python-control state-space
+objects over an isotropic grid, the aligned anisotropic vertices and random unaligned
+inertias within ``[λ_m, λ_M]``, and over ``k`` in ``[k_min, k_max]``.
+
+The linearised verdict concerns the equilibrium only (local, exponential stability); it
+needs neither Φ nor ``e_max``. The paper's Lyapunov argument is what covers the
+nonlinear loop over ``||e|| <= e_max`` (see :mod:`lyapforce.attraction`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import control
+import numpy as np
+
+from .errors import SpecError
+from .spec import Environment, Gains, PlantBounds
+from .tolerances import LINEAR_LAMBDA_MIN_FALLBACK_FRACTION, LINEAR_STABILITY_RTOL
+
+__all__ = [
+    "StiffnessLike",
+    "LinearizedVerdict",
+    "RegionComparison",
+    "stiffness_range",
+    "inertia_range",
+    "closed_loop_matrix",
+    "state_space",
+    "characteristic_polynomials",
+    "hurwitz_margin",
+    "routh_hurwitz_stable",
+    "isotropic_stable",
+    "paper_certified",
+    "inertia_samples",
+    "linearized_verdict",
+    "region_comparison",
+]
+
+#: The stiffness argument accepted everywhere in this module: an
+#: :class:`~lyapforce.spec.Environment` (its ``[stiffness_min, stiffness_max]``), a pair
+#: ``(k_min, k_max)`` in N/m, or one stiffness in N/m.
+StiffnessLike = Environment | tuple[float, float] | Sequence[float] | float
+
+
+# --------------------------------------------------------------------------- inputs
+def stiffness_range(stiffness: StiffnessLike) -> tuple[float, float]:
+    """Return ``(k_min, k_max)`` in N/m from an environment, a pair or a number.
+
+    Parameters
+    ----------
+    stiffness : Environment, (float, float) or float
+        The environment stiffness range, N/m.
+
+    Returns
+    -------
+    (float, float)
+        ``0 < k_min <= k_max``.
+
+    Raises
+    ------
+    SpecError
+        If a value is not positive and finite, or ``k_min > k_max``.
+    """
+    if isinstance(stiffness, Environment):
+        return float(stiffness.stiffness_min), float(stiffness.stiffness_max)
+    if isinstance(stiffness, (int, float, np.floating, np.integer)):
+        lo = hi = float(stiffness)
+    else:
+        vals = [float(v) for v in stiffness]  # type: ignore[union-attr]
+        if len(vals) != 2:
+            raise SpecError("stiffness", f"expected (k_min, k_max) in N/m, got {len(vals)} values.")
+        lo, hi = vals
+    if not (np.isfinite(lo) and np.isfinite(hi) and lo > 0 and hi > 0):
+        raise SpecError("stiffness", f"stiffness must be positive and finite N/m, got ({lo!r}, {hi!r}).")
+    if lo > hi:
+        raise SpecError("stiffness", f"k_min = {lo!r} exceeds k_max = {hi!r}; swap them.")
+    return lo, hi
+
+
+def inertia_range(bounds: PlantBounds) -> tuple[float, float, bool]:
+    """Return ``(λ_m, λ_M, assumed)`` from plant bounds, eq. (37).
+
+    Parameters
+    ----------
+    bounds : PlantBounds
+        λ_M is required; when λ_m is absent, ``λ_M *
+        LINEAR_LAMBDA_MIN_FALLBACK_FRACTION`` stands in for it and ``assumed`` is True.
+
+    Returns
+    -------
+    (float, float, bool)
+        Smallest and largest eigenvalue of B admitted, kg, and whether λ_m was assumed.
+    """
+    lam_max = float(bounds.lambda_max)
+    if bounds.lambda_min is None:
+        return lam_max * LINEAR_LAMBDA_MIN_FALLBACK_FRACTION, lam_max, True
+    return float(bounds.lambda_min), lam_max, False
+
+
+def _normal(normal: Any, stiffness: StiffnessLike) -> np.ndarray:
+    if normal is None:
+        n = stiffness.n if isinstance(stiffness, Environment) else np.array([0.0, 0.0, 1.0])
+    else:
+        n = np.asarray(normal, dtype=float).reshape(-1)
+        if n.shape != (3,) or not np.all(np.isfinite(n)) or np.linalg.norm(n) < 1e-12:
+            raise SpecError("normal", f"expected a non-zero 3-vector, got {normal!r}.")
+    return n / np.linalg.norm(n)
+
+
+def _inertia_matrix(B: Any) -> np.ndarray:
+    Bm = np.asarray(B, dtype=float)
+    if Bm.ndim == 0:
+        Bm = float(Bm) * np.eye(3)
+    if Bm.shape != (3, 3) or not np.all(np.isfinite(Bm)):
+        raise SpecError("B", f"expected a scalar or a 3x3 inertia matrix, got shape {Bm.shape}.")
+    if not np.allclose(Bm, Bm.T, rtol=1e-12, atol=1e-12 * np.abs(Bm).max()):
+        raise SpecError("B", "the inertia matrix must be symmetric, eq. (3a).")
+    if np.linalg.eigvalsh(Bm)[0] <= 0:
+        raise SpecError("B", "the inertia matrix must be positive definite, eq. (37).")
+    return Bm
+
+
+# --------------------------------------------------------------------------- the matrix
+def closed_loop_matrix(
+    gains: Gains, B: Any, stiffness: float, normal: Any = (0.0, 0.0, 1.0)
+) -> np.ndarray:
+    """Linearised closed-loop matrix ``F_0(B, k)``: eq. (27) at ``ẋ = 0`` (``C = 0``).
+
+    Parameters
+    ----------
+    gains : Gains
+        k_P (N/m), k_D (N s/m), k_F (1), k_I (1/s).
+    B : float or (3, 3) array
+        Operational-space inertia at the equilibrium, kg (a scalar means ``βI``).
+    stiffness : float
+        Environment stiffness k, N/m.
+    normal : (3,) array
+        Unit normal n of the plane (normalised here).
+
+    Returns
+    -------
+    (7, 7) ndarray
+        ``F_0`` acting on ``z = (ẋ, e, s_n)``.
+    """
+    Bm = _inertia_matrix(B)
+    n = _normal(normal, 1.0)
+    k = float(stiffness)
+    Binv = np.linalg.inv(Bm)
+    # B ẍ = -k_D ẋ + (k_P I + k'_F k n nᵀ) e + k_I k n s_n          (27), C = 0
+    stiff = gains.kp * np.eye(3) + (1.0 + gains.kf) * k * np.outer(n, n)
+    F = np.zeros((7, 7))
+    F[:3, :3] = -gains.kd * Binv
+    F[:3, 3:6] = Binv @ stiff
+    F[:3, 6] = gains.ki * k * (Binv @ n)
+    F[3:6, :3] = -np.eye(3)  # ė = -ẋ      (21)
+    F[6, 3:6] = n  # ṡ_n = nᵀ e              (24)
+    return F
+
+
+def state_space(
+    gains: Gains, B: Any, stiffness: float, normal: Any = (0.0, 0.0, 1.0)
+) -> control.StateSpace:
+    """The linearised loop as a python-control :class:`~control.StateSpace`.
+
+    Input: a force disturbance on the end effector, N (it enters as ``B⁻¹ w``);
+    output: the position error e, m.
+
+    Parameters
+    ----------
+    gains : Gains
+        Controller gains.
+    B : float or (3, 3) array
+        Inertia at the equilibrium, kg.
+    stiffness : float
+        Environment stiffness k, N/m.
+    normal : (3,) array
+        Unit normal n.
+
+    Returns
+    -------
+    control.StateSpace
+        ``ss(F_0, [B⁻¹; 0; 0], [0 I 0], 0)``, 7 states, 3 inputs, 3 outputs.
+    """
+    F = closed_loop_matrix(gains, B, stiffness, normal)
+    Bm = _inertia_matrix(B)
+    Bin = np.zeros((7, 3))
+    Bin[:3] = np.linalg.inv(Bm)
+    Cout = np.zeros((3, 7))
+    Cout[:, 3:6] = np.eye(3)
+    return control.ss(F, Bin, Cout, np.zeros((3, 3)))
+
+
+# --------------------------------------------------------------------------- isotropic: exact
+def characteristic_polynomials(
+    gains: Gains, beta: float, stiffness: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Characteristic polynomials of the isotropic loop ``B = βI``.
+
+    Parameters
+    ----------
+    gains : Gains
+        Controller gains.
+    beta : float
+        Isotropic inertia β, kg.
+    stiffness : float
+        k, N/m.
+
+    Returns
+    -------
+    normal, tangential : ndarray
+        Coefficients, highest power first: ``[β, k_D, k_P + k'_F k, k_I k]`` and
+        ``[β, k_D, k_P]``. ``det(sI - F_0) = normal(s) · tangential(s)² / β³``.
+    """
+    k = float(stiffness)
+    b = float(beta)
+    normal = np.array([b, gains.kd, gains.kp + (1.0 + gains.kf) * k, gains.ki * k])
+    tangential = np.array([b, gains.kd, gains.kp])
+    return normal, tangential
+
+
+def hurwitz_margin(
+    kp: Any, kd: Any, kf: Any, ki: Any, beta: Any, stiffness: Any
+) -> np.ndarray:
+    """Relative Routh–Hurwitz margin of the normal channel (vectorised).
+
+    .. math:: m = \\frac{k_D (k_P + k'_F k) - \\beta k_I k}{k_D (k_P + k'_F k)}
+
+    The isotropic loop is stable iff ``m > 0`` (all coefficients being positive).
+
+    Parameters
+    ----------
+    kp, kd, kf, ki : array_like
+        Gains, N/m, N s/m, 1, 1/s (broadcast together).
+    beta : array_like
+        Isotropic inertia, kg.
+    stiffness : array_like
+        k, N/m.
+
+    Returns
+    -------
+    ndarray
+        The margin, in ``(-inf, 1]``.
+    """
+    kp, kd, kf, ki, beta, k = np.broadcast_arrays(
+        *(np.asarray(v, dtype=float) for v in (kp, kd, kf, ki, beta, stiffness))
+    )
+    a1 = kd * (kp + (1.0 + kf) * k)
+    return (a1 - beta * ki * k) / a1
+
+
+def routh_hurwitz_stable(gains: Gains, beta: float, stiffness: float) -> bool:
+    """Routh–Hurwitz verdict for the isotropic linearised loop ``B = βI``.
+
+    Parameters
+    ----------
+    gains : Gains
+        Controller gains.
+    beta : float
+        Isotropic inertia β, kg.
+    stiffness : float
+        k, N/m.
+
+    Returns
+    -------
+    bool
+        True iff both ``β s³ + k_D s² + (k_P + k'_F k) s + k_I k`` and
+        ``β s² + k_D s + k_P`` are Hurwitz.
+    """
+    normal, tangential = characteristic_polynomials(gains, beta, stiffness)
+    if np.any(normal <= 0) or np.any(tangential <= 0):
+        return False
+    return bool(normal[1] * normal[2] > normal[0] * normal[3])
+
+
+def isotropic_stable(
+    kp: Any, kd: Any, kf: Any, ki: Any, lambda_max: float, k_max: float
+) -> np.ndarray:
+    """Exact stability for every ``B = βI``, ``β <= λ_M`` and ``k <= k_max`` (vectorised).
+
+    The normal-channel condition ``k_D (k_P + k'_F k) > β k_I k`` is tightest at
+    ``β = λ_M`` and ``k = k_max`` (its ratio ``k_D (k_P/k + k'_F) / β`` decreases in both).
+
+    Parameters
+    ----------
+    kp, kd, kf, ki : array_like
+        Gains (broadcast together).
+    lambda_max : float
+        λ_M, kg.
+    k_max : float
+        Largest stiffness, N/m.
+
+    Returns
+    -------
+    ndarray of bool
+    """
+    return hurwitz_margin(kp, kd, kf, ki, lambda_max, k_max) > 0.0
+
+
+# --------------------------------------------------------------------------- certified
+def paper_certified(
+    kp: Any, kd: Any, kf: Any, ki: Any, lambda_max: float, phi: float
+) -> np.ndarray:
+    """Whether some ρ satisfies (41)–(43) (with the erratum ``k_P > ρ²λ_M``), vectorised.
+
+    The conditions hold for some ρ > 0 iff the window
+
+    .. math:: \\frac{k_I}{1 + k_F} < \\rho <
+        \\min\\Big(\\frac{k_D}{\\lambda_M + \\Phi/2 + k_D^2/(4 k_P)}, \\sqrt{k_P/\\lambda_M}\\Big)
+
+    is non-empty. This is a stand-alone evaluation of the window of COMMON.md so that this
+    module does not wait for :mod:`lyapforce.conditions`; the tests compare it with the
+    matrix forms of (40)–(41).
+
+    Parameters
+    ----------
+    kp, kd, kf, ki : array_like
+        Gains (broadcast together).
+    lambda_max : float
+        λ_M, kg.
+    phi : float
+        Φ of (28), kg. ``phi = 0`` gives the certificate of the linearised loop.
+
+    Returns
+    -------
+    ndarray of bool
+    """
+    kp, kd, kf, ki = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (kp, kd, kf, ki)))
+    lo = ki / (1.0 + kf)
+    hi = np.minimum(kd / (lambda_max + phi / 2.0 + kd**2 / (4.0 * kp)), np.sqrt(kp / lambda_max))
+    return lo < hi
+
+
+# --------------------------------------------------------------------------- general B
+def inertia_samples(
+    lambda_min: float,
+    lambda_max: float,
+    normal: Any = (0.0, 0.0, 1.0),
+    *,
+    n_isotropic: int = 5,
+    n_random: int = 40,
+    seed: int = 0,
+) -> list[np.ndarray]:
+    """Inertias within ``λ_m I ⪯ B ⪯ λ_M I`` to test the linearised loop on.
+
+    Parameters
+    ----------
+    lambda_min, lambda_max : float
+        Eigenvalue bounds of B, eq. (37), kg.
+    normal : (3,) array
+        The plane normal; the aligned vertices are diagonal in the frame ``(p_1, p_2, n)``.
+    n_isotropic : int
+        Number of isotropic ``βI`` on a geometric grid from λ_m to λ_M (at least 2).
+    n_random : int
+        Number of random unaligned inertias ``Q diag(b) Qᵀ`` (Haar Q; half of them with
+        eigenvalues at the extremes λ_m, λ_M, half uniform in between).
+    seed : int
+        Seed of the random inertias.
+
+    Returns
+    -------
+    list of (3, 3) ndarray
+        Isotropic grid, then the 6 non-isotropic aligned vertices, then the random ones.
+    """
+    n = _normal(normal, 1.0)
+    R = _plane_frame(n)
+    out = [b * np.eye(3) for b in np.geomspace(lambda_min, lambda_max, max(int(n_isotropic), 2))]
+    for bits in range(1, 7):  # 0 and 7 are the isotropic vertices
+        b = [lambda_max if (bits >> i) & 1 else lambda_min for i in range(3)]
+        out.append(R @ np.diag(b) @ R.T)
+    rng = np.random.default_rng(seed)
+    for i in range(int(n_random)):
+        Q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+        Q = Q * np.sign(np.diag(r))
+        if i % 2 == 0:
+            b = rng.choice([lambda_min, lambda_max], size=3)
+        else:
+            b = rng.uniform(lambda_min, lambda_max, size=3)
+        out.append(Q @ np.diag(b) @ Q.T)
+    return out
+
+
+def _plane_frame(n: np.ndarray) -> np.ndarray:
+    """Rotation ``R = (p_1 p_2 n)`` of eq. (7)."""
+    a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    p1 = np.cross(n, a)
+    p1 /= np.linalg.norm(p1)
+    p2 = np.cross(n, p1)
+    return np.column_stack([p1, p2, n])
+
+
+@dataclass(frozen=True)
+class LinearizedVerdict:
+    """Eigenvalue verdict on the linearised loop over the inertia and stiffness ranges.
+
+    Attributes
+    ----------
+    stable : bool
+        Every sampled ``F_0(B, k)`` is Hurwitz: ``max Re λ < -LINEAR_STABILITY_RTOL ·
+        max |λ|``.
+    max_real_part : float
+        Largest real part over all samples, 1/s (negative when stable).
+    worst_B : tuple of tuple of float
+        The inertia (3x3, kg) attaining ``max_real_part``.
+    worst_k : float
+        The stiffness attaining it, N/m.
+    isotropic_exact : bool
+        The closed-form Routh–Hurwitz verdict for ``B = βI``, ``β <= λ_M``, ``k <= k_max``.
+    lambda_range : (float, float)
+        ``(λ_m, λ_M)`` used, kg.
+    stiffness_range : (float, float)
+        ``(k_min, k_max)`` used, N/m.
+    lambda_min_assumed : bool
+        λ_m was absent from the bounds and a fallback fraction of λ_M was used.
+    samples : int
+        Number of ``(B, k)`` pairs whose eigenvalues were computed.
+    """
+
+    stable: bool
+    max_real_part: float
+    worst_B: tuple[tuple[float, float, float], ...]
+    worst_k: float
+    isotropic_exact: bool
+    lambda_range: tuple[float, float]
+    stiffness_range: tuple[float, float]
+    lambda_min_assumed: bool
+    samples: int
+
+
+def linearized_verdict(
+    gains: Gains,
+    bounds: PlantBounds,
+    stiffness: StiffnessLike,
+    *,
+    normal: Any = None,
+    n_isotropic: int = 5,
+    n_stiffness: int = 5,
+    n_random: int = 40,
+    seed: int = 0,
+) -> LinearizedVerdict:
+    """Eigenvalues of the linearised loop for B within its bounds and k within its range.
+
+    Computes the poles of :func:`state_space` (python-control) for every inertia of
+    :func:`inertia_samples` and every stiffness of a geometric grid over
+    ``[k_min, k_max]`` (endpoints included). Routh–Hurwitz is exact for isotropic B;
+    the unaligned samples are a search, not a proof, for anisotropic B (the
+    polytopic SDP of :mod:`lyapforce.polytopic` gives a proof).
+
+    Parameters
+    ----------
+    gains : Gains
+        Controller gains.
+    bounds : PlantBounds
+        λ_m, λ_M of (37); Φ is not used (it is second order at the equilibrium).
+    stiffness : Environment, (float, float) or float
+        The stiffness range, N/m.
+    normal : (3,) array, optional
+        Plane normal; default the environment's, or ``(0, 0, 1)``.
+    n_isotropic, n_random, seed : int
+        Passed to :func:`inertia_samples`.
+    n_stiffness : int
+        Number of stiffness values (geometric grid, at least 2 unless k_min = k_max).
+
+    Returns
+    -------
+    LinearizedVerdict
+    """
+    lam_min, lam_max, assumed = inertia_range(bounds)
+    k_min, k_max = stiffness_range(stiffness)
+    n = _normal(normal, stiffness)
+    ks = np.unique(np.geomspace(k_min, k_max, max(int(n_stiffness), 2)))
+    Bs = inertia_samples(lam_min, lam_max, n, n_isotropic=n_isotropic, n_random=n_random, seed=seed)
+    worst = (-np.inf, Bs[0], float(ks[0]))
+    stable = True
+    for B in Bs:
+        for k in ks:
+            poles = state_space(gains, B, float(k), n).poles()
+            re = float(np.max(poles.real))
+            if re >= -LINEAR_STABILITY_RTOL * float(np.max(np.abs(poles))):
+                stable = False
+            if re > worst[0]:
+                worst = (re, B, float(k))
+    iso = bool(isotropic_stable(gains.kp, gains.kd, gains.kf, gains.ki, lam_max, k_max))
+    return LinearizedVerdict(
+        stable=stable,
+        max_real_part=worst[0],
+        worst_B=tuple(tuple(float(v) for v in row) for row in worst[1]),  # type: ignore[misc]
+        worst_k=worst[2],
+        isotropic_exact=iso,
+        lambda_range=(lam_min, lam_max),
+        stiffness_range=(k_min, k_max),
+        lambda_min_assumed=assumed,
+        samples=len(Bs) * len(ks),
+    )
+
+
+# --------------------------------------------------------------------------- regions
+@dataclass(frozen=True)
+class RegionComparison:
+    """Exact stable set against the (41)–(43) certified set on a (k_P, k_D) grid.
+
+    Attributes
+    ----------
+    kp : tuple of float
+        Grid of k_P, N/m (columns).
+    kd : tuple of float
+        Grid of k_D, N s/m (rows).
+    kf, ki : float
+        The fixed gains, 1 and 1/s.
+    stable : tuple of tuple of bool
+        ``stable[i][j]``: the linearised loop at ``(kd[i], kp[j])`` is stable for every
+        ``B = βI``, ``β <= λ_M``, ``k <= k_max`` (Routh–Hurwitz, exact).
+    certified : tuple of tuple of bool
+        Some ρ satisfies (41)–(43) with the given Φ.
+    certified_linear : tuple of tuple of bool
+        Same with ``Φ = 0``: what the paper's certificate gives for the linearised loop.
+    stable_count, certified_count, certified_linear_count : int
+        Grid points in each set.
+    certified_share : float
+        ``|certified ∩ stable| / |stable|`` (0 when nothing is stable).
+    certified_linear_share : float
+        Same with ``Φ = 0``.
+    certified_unstable : int
+        Grid points certified but not stable: must be 0 (a certificate proves stability).
+    lambda_max, phi, k_max : float
+        The plant facts used, kg, kg, N/m.
+    """
+
+    kp: tuple[float, ...]
+    kd: tuple[float, ...]
+    kf: float
+    ki: float
+    stable: tuple[tuple[bool, ...], ...]
+    certified: tuple[tuple[bool, ...], ...]
+    certified_linear: tuple[tuple[bool, ...], ...]
+    stable_count: int
+    certified_count: int
+    certified_linear_count: int
+    certified_share: float
+    certified_linear_share: float
+    certified_unstable: int
+    lambda_max: float
+    phi: float
+    k_max: float
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The grids as numpy arrays (``kp``, ``kd``, ``stable``, ``certified``, ``certified_linear``)."""
+        return {
+            "kp": np.asarray(self.kp),
+            "kd": np.asarray(self.kd),
+            "stable": np.asarray(self.stable, dtype=bool),
+            "certified": np.asarray(self.certified, dtype=bool),
+            "certified_linear": np.asarray(self.certified_linear, dtype=bool),
+        }
+
+
+def _bool_grid(a: np.ndarray) -> tuple[tuple[bool, ...], ...]:
+    return tuple(tuple(bool(v) for v in row) for row in a)
+
+
+def region_comparison(
+    bounds: PlantBounds,
+    stiffness: StiffnessLike,
+    kf: float,
+    ki: float,
+    kp_values: Sequence[float] | np.ndarray,
+    kd_values: Sequence[float] | np.ndarray,
+    *,
+    phi: float | None = None,
+) -> RegionComparison:
+    """Exact (Routh–Hurwitz) stable region against the (41)–(43) certified region.
+
+    Parameters
+    ----------
+    bounds : PlantBounds
+        λ_M and Φ.
+    stiffness : Environment, (float, float) or float
+        Stiffness range, N/m (only k_max matters for the isotropic exact region).
+    kf, ki : float
+        Fixed k_F (1) and k_I (1/s).
+    kp_values, kd_values : array_like
+        Grid axes, N/m and N s/m, positive.
+    phi : float, optional
+        Φ to certify with, kg; default ``bounds.phi``.
+
+    Returns
+    -------
+    RegionComparison
+    """
+    kp = np.asarray(kp_values, dtype=float).reshape(-1)
+    kd = np.asarray(kd_values, dtype=float).reshape(-1)
+    if kp.size == 0 or np.any(kp <= 0) or not np.all(np.isfinite(kp)):
+        raise SpecError("kp_values", "give a non-empty grid of positive k_P values, N/m.")
+    if kd.size == 0 or np.any(kd <= 0) or not np.all(np.isfinite(kd)):
+        raise SpecError("kd_values", "give a non-empty grid of positive k_D values, N s/m.")
+    _, k_max = stiffness_range(stiffness)
+    lam_max = float(bounds.lambda_max)
+    ph = float(bounds.phi if phi is None else phi)
+    KP, KD = np.meshgrid(kp, kd)
+    stable = isotropic_stable(KP, KD, kf, ki, lam_max, k_max)
+    cert = paper_certified(KP, KD, kf, ki, lam_max, ph)
+    cert_lin = paper_certified(KP, KD, kf, ki, lam_max, 0.0)
+    n_stable = int(stable.sum())
+
+    def share(c: np.ndarray) -> float:
+        return float((c & stable).sum() / n_stable) if n_stable else 0.0
+
+    return RegionComparison(
+        kp=tuple(float(v) for v in kp),
+        kd=tuple(float(v) for v in kd),
+        kf=float(kf),
+        ki=float(ki),
+        stable=_bool_grid(stable),
+        certified=_bool_grid(cert),
+        certified_linear=_bool_grid(cert_lin),
+        stable_count=n_stable,
+        certified_count=int(cert.sum()),
+        certified_linear_count=int(cert_lin.sum()),
+        certified_share=share(cert),
+        certified_linear_share=share(cert_lin),
+        certified_unstable=int(((cert | cert_lin) & ~stable).sum()),
+        lambda_max=lam_max,
+        phi=ph,
+        k_max=k_max,
+    )
