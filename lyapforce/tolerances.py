@@ -58,3 +58,10 @@ SAMPLED_SPECTRAL_RTOL = 1e-9
 
 #: Relative width at which the bisection for the largest sample period T stops.
 SAMPLED_BISECTION_RTOL = 1e-4
+
+# --- robots (lyapforce.robots) -------------------------------------------------------------
+#: Position residual (m) at which the inverse kinematics counts as converged.
+IK_POSITION_ATOL = 1e-11
+
+#: Slack (rad or m) accepted when a joint value is compared with its limits.
+JOINT_LIMIT_ATOL = 1e-9

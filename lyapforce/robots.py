@@ -1,0 +1,1021 @@
+r"""Arm models for the operational-space quantities of section 2: B, C, g, eqs. (3a)-(3d).
+
+The paper works with a non-redundant manipulator whose operational coordinates are the
+position ``x`` (3,) of a point of the end effector, so that the joint-space model
+
+.. math:: B_Q(q)\ddot q + C_Q(q,\dot q)\dot q + g_Q(q) = \tau
+
+maps to the operational-space model ``B(x) ẍ + C(x, ẋ) ẋ + g(x) = u`` (2) by
+
+.. math::
+
+    B = J^{-T} B_Q J^{-1}                                  \quad (3a) \\
+    C\dot x = J^{-T} C_Q \dot q - B \dot J \dot q             \quad (3b) \\
+    g = J^{-T} g_Q                                          \quad (3c) \\
+    u = J^{-T} \tau                                         \quad (3d)
+
+where ``J`` is the translational Jacobian of the operational point (3×3, world-aligned).
+Taking ``C_Q`` in Christoffel form makes ``Ḃ_Q − 2C_Q`` skew (4), and then, with
+``C = J^{-T} C_Q J^{-1} − B J̇ J^{-1}``, ``Ḃ − 2C`` is skew too (5).
+
+Models
+------
+* :class:`PinocchioRobot` — any 3-DOF positioning arm in Pinocchio: a URDF with the
+  joints beyond three locked (:func:`load_urdf`), or one of the built-ins
+  :func:`ur5`, :func:`panda`, :func:`puma560`.
+* :class:`PointRobot` — an analytic Cartesian mechanism with closed-form ``B(x)`` whose
+  bounds over a box are known exactly (the ground truth of the numeric bound search).
+
+The derivative ``∂B/∂x_i`` (:meth:`Robot.dB_dx`) is exact: it is assembled from
+Pinocchio's Christoffel Coriolis matrix (``∂B_Q/∂q_k = C_Q(q, e_k) + C_Q(q, e_k)^T``) and
+its Jacobian time variation (``∂J/∂q_k = J̇(q, e_k)``), both linear in the velocity, by
+
+.. math::
+
+    \frac{\partial B}{\partial x_i} = J^{-T}\frac{\partial B_Q}{\partial x_i}J^{-1}
+      - J^{-T}\Big(\frac{\partial J}{\partial x_i}\Big)^T B
+      - B\,\frac{\partial J}{\partial x_i}J^{-1},
+    \qquad \frac{\partial(\cdot)}{\partial x_i} = \sum_k \frac{\partial(\cdot)}{\partial q_k}(J^{-1})_{ki}.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import tolerances as tol
+from .errors import RobotModelError
+from .spec import RobotSpec, Workspace
+
+__all__ = [
+    "OperationalState",
+    "Robot",
+    "PinocchioRobot",
+    "PointRobot",
+    "BRANCHES",
+    "GRAVITY",
+    "load_robot",
+    "load_urdf",
+    "ur5",
+    "panda",
+    "puma560",
+    "example_robot_data_dir",
+]
+
+#: Inverse-kinematics branches understood by :meth:`Robot.ik`. ``"any"`` takes the
+#: solution nearest to the guess (or to the model's reference configuration).
+BRANCHES = ("elbow_up", "elbow_down", "any")
+
+#: Standard gravity, m/s², along −z of the base frame for every model.
+GRAVITY = 9.81
+
+_IK_MAX_ITER = 60
+_IK_MAX_STEP = 0.5  # rad (or m) per Newton step
+
+
+# --------------------------------------------------------------------------- state
+@dataclass(frozen=True, eq=False)
+class OperationalState:
+    """Operational-space quantities at one configuration, eqs. (3a)-(3c).
+
+    Attributes
+    ----------
+    B : (3, 3) ndarray
+        Operational-space inertia ``J^{-T} B_Q J^{-1}`` (3a), kg.
+    C : (3, 3) ndarray
+        Coriolis/centrifugal matrix with ``C ẋ = J^{-T} C_Q q̇ − B J̇ q̇`` (3b), kg/s. Zero when
+        no joint velocity was given.
+    g : (3,) ndarray
+        Gravity force ``J^{-T} g_Q`` (3c), N.
+    J : (3, 3) ndarray
+        Translational Jacobian of the operational point, m/rad.
+    sigma_min : float
+        Smallest singular value of ``J``, m/rad; small means near a singularity.
+    """
+
+    B: np.ndarray
+    C: np.ndarray
+    g: np.ndarray
+    J: np.ndarray
+    sigma_min: float
+
+
+def _vec(name: str, value: Sequence[float] | np.ndarray, n: int = 3) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (n,):
+        raise RobotModelError(f"{name}: expected an array of shape ({n},), got shape {arr.shape}.")
+    if not np.all(np.isfinite(arr)):
+        raise RobotModelError(f"{name}: must be finite, got {arr.tolist()}.")
+    return arr
+
+
+# --------------------------------------------------------------------------- base class
+class Robot(ABC):
+    """A non-redundant 3-DOF positioning arm (joint space ↔ operational space).
+
+    Subclasses provide the joint-space primitives (forward kinematics, Jacobian and its
+    derivatives, ``B_Q``, ``C_Q``, ``g_Q``); this class builds the operational-space
+    model (3a)-(3d), its exact derivative ``∂B/∂x`` and a branch-aware inverse kinematics.
+
+    Attributes
+    ----------
+    name : str
+        Model name (``"ur5"``, ``"panda"``, ``"puma560"``, ``"point"`` or the URDF stem).
+    frame : str
+        Name of the operational frame whose origin is ``x``.
+    joint_names : tuple of str
+        The three active joints.
+    q_lower, q_upper : (3,) ndarray
+        Joint limits, rad or m (±inf where the model has none).
+    nq : int
+        Always 3.
+    """
+
+    nq: int = 3
+
+    def __init__(
+        self,
+        name: str,
+        frame: str,
+        joint_names: Sequence[str],
+        q_lower: np.ndarray,
+        q_upper: np.ndarray,
+        revolute: Sequence[bool],
+        reference_q: np.ndarray,
+    ) -> None:
+        self.name = str(name)
+        self.frame = str(frame)
+        self.joint_names = tuple(str(j) for j in joint_names)
+        self.q_lower = np.asarray(q_lower, dtype=float).copy()
+        self.q_upper = np.asarray(q_upper, dtype=float).copy()
+        self._revolute = np.asarray(revolute, dtype=bool)
+        self.reference_q = np.asarray(reference_q, dtype=float).copy()
+        self._seeds: dict[str, list[np.ndarray]] = {}
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(name={self.name!r}, frame={self.frame!r}, joints={self.joint_names})"
+
+    # ------------------------------------------------------------------ primitives
+    @abstractmethod
+    def fk(self, q: np.ndarray) -> np.ndarray:
+        """Position of the operational point in the base frame, m."""
+
+    @abstractmethod
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Translational Jacobian ``∂x/∂q`` (3, 3), world-aligned (LOCAL_WORLD_ALIGNED)."""
+
+    @abstractmethod
+    def jacobian_dot(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """Time derivative ``J̇(q, q̇)`` (3, 3) of :meth:`jacobian` along the motion."""
+
+    @abstractmethod
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space inertia ``B_Q(q)`` (3, 3), symmetric."""
+
+    @abstractmethod
+    def coriolis_matrix(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """Joint-space Coriolis matrix ``C_Q(q, q̇)`` in Christoffel form (``Ḃ_Q − 2C_Q`` skew, (4))."""
+
+    @abstractmethod
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space gravity torque ``g_Q(q)`` (3,), N·m or N."""
+
+    @abstractmethod
+    def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Joint accelerations ``q̈ = B_Q^{-1}(τ − C_Q q̇ − g_Q)``."""
+
+    @abstractmethod
+    def with_payload(self, mass_kg: float) -> Robot:
+        """A copy carrying an extra point mass ``mass_kg`` at the operational point."""
+
+    def _elbow_height(self, q: np.ndarray) -> float:
+        """Signed height of the elbow above the shoulder–tool line (>0: elbow up), m."""
+        return 0.0
+
+    # ------------------------------------------------------------------ derivatives
+    def joint_derivatives(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Exact ``∂J/∂q_k`` and ``∂B_Q/∂q_k``, each stacked as (3, 3, 3) with ``[k]`` the k-th.
+
+        Both come from quantities linear in the joint velocity: ``∂J/∂q_k = J̇(q, e_k)`` and
+        ``∂B_Q/∂q_k = C_Q(q, e_k) + C_Q(q, e_k)^T`` (Christoffel form, ``Ḃ_Q = C_Q + C_Q^T``).
+        """
+        eye = np.eye(3)
+        dJ = np.empty((3, 3, 3))
+        dM = np.empty((3, 3, 3))
+        for k in range(3):
+            dJ[k] = self.jacobian_dot(q, eye[k])
+            c = self.coriolis_matrix(q, eye[k])
+            dM[k] = c + c.T
+        return dJ, dM
+
+    def sigma_min(self, q: np.ndarray) -> float:
+        """Smallest singular value of the translational Jacobian, m/rad."""
+        return float(np.linalg.svd(self.jacobian(_vec("q", q)), compute_uv=False)[-1])
+
+    def operational(self, q: np.ndarray, qd: np.ndarray | None = None) -> OperationalState:
+        """Operational-space ``B``, ``C``, ``g``, eqs. (3a)-(3c), at ``q`` (and ``q̇``).
+
+        Parameters
+        ----------
+        q : (3,) array
+            Joint configuration.
+        qd : (3,) array, optional
+            Joint velocity; ``C`` is the zero matrix when omitted.
+
+        Raises
+        ------
+        RobotModelError
+            At a singular configuration (``J`` not invertible).
+        """
+        q = _vec("q", q)
+        J = self.jacobian(q)
+        sv = np.linalg.svd(J, compute_uv=False)
+        if sv[-1] <= 1e-12 * max(sv[0], 1.0):
+            raise RobotModelError(f"singular configuration q = {q.tolist()}: J is not invertible.")
+        Jinv = np.linalg.inv(J)
+        BQ = self.mass_matrix(q)
+        B = Jinv.T @ BQ @ Jinv  # (3a)
+        B = 0.5 * (B + B.T)
+        g = Jinv.T @ self.gravity(q)  # (3c)
+        if qd is None:
+            C = np.zeros((3, 3))
+        else:
+            qd = _vec("qd", qd)
+            # (3b): C ẋ = J^{-T} C_Q q̇ − B J̇ q̇ with ẋ = J q̇, as a matrix acting on ẋ.
+            C = Jinv.T @ self.coriolis_matrix(q, qd) @ Jinv - B @ self.jacobian_dot(q, qd) @ Jinv
+        return OperationalState(B=B, C=C, g=g, J=J, sigma_min=float(sv[-1]))
+
+    def joint_torque(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Joint torques producing the operational force ``u``: ``τ = J^T u``, from (3d)."""
+        return self.jacobian(_vec("q", q)).T @ _vec("u", u)
+
+    def dB_dx(self, q: np.ndarray) -> np.ndarray:
+        """Exact ``∂B/∂x_i`` at ``q``, stacked as (3, 3, 3) with ``[i] = ∂B/∂x_i``, kg/m.
+
+        See the module docstring for the formula; no finite differences are involved.
+        """
+        return self._point_data(_vec("q", q))[3]
+
+    def _point_data(
+        self, q: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(J, Jinv, B, dB_dx, dJ_dx)`` at ``q`` (internal, shared by the bound search)."""
+        J = self.jacobian(q)
+        Jinv = np.linalg.inv(J)
+        BQ = self.mass_matrix(q)
+        B = Jinv.T @ BQ @ Jinv
+        B = 0.5 * (B + B.T)
+        dJq, dMq = self.joint_derivatives(q)
+        # ∂(.)/∂x_i = Σ_k ∂(.)/∂q_k (J^{-1})_{ki}
+        dJx = np.einsum("kab,ki->iab", dJq, Jinv)
+        dMx = np.einsum("kab,ki->iab", dMq, Jinv)
+        T = Jinv.T @ dMx @ Jinv  # J^{-T} ∂B_Q/∂x_i J^{-1}
+        K = B @ dJx @ Jinv  # B ∂J/∂x_i J^{-1}
+        dB = T - K - np.transpose(K, (0, 2, 1))
+        dB = 0.5 * (dB + np.transpose(dB, (0, 2, 1)))
+        return J, Jinv, B, dB, dJx
+
+    # ------------------------------------------------------------------ inverse kinematics
+    def _check_branch_name(self, branch: str) -> None:
+        if branch not in BRANCHES:
+            raise RobotModelError(
+                f"unknown inverse-kinematics branch {branch!r}; choose one of {', '.join(BRANCHES)}."
+            )
+
+    def _branch_ok(self, q: np.ndarray, branch: str) -> bool:
+        if branch == "any":
+            return True
+        h = self._elbow_height(q)
+        return h > 0.0 if branch == "elbow_up" else h < 0.0
+
+    def _wrap(self, q: np.ndarray) -> np.ndarray | None:
+        """Shift revolute angles by multiples of 2π into the limits; None if impossible."""
+        out = q.copy()
+        slack = tol.JOINT_LIMIT_ATOL
+        for i in range(3):
+            if self._revolute[i]:
+                a = math.remainder(out[i], 2 * math.pi)  # in [-π, π]
+                for cand in (a, a + 2 * math.pi, a - 2 * math.pi):
+                    if self.q_lower[i] - slack <= cand <= self.q_upper[i] + slack:
+                        a = cand
+                        break
+                out[i] = a
+            if not (self.q_lower[i] - slack <= out[i] <= self.q_upper[i] + slack):
+                return None
+        return out
+
+    def _newton(self, x: np.ndarray, q0: np.ndarray) -> np.ndarray | None:
+        """Damped Newton iterations on ``fk(q) = x`` from ``q0``; None if no convergence."""
+        q = q0.copy()
+        err = x - self.fk(q)
+        nerr = float(np.linalg.norm(err))
+        for _ in range(_IK_MAX_ITER):
+            if nerr <= tol.IK_POSITION_ATOL:
+                return q
+            J = self.jacobian(q)
+            dq = np.linalg.lstsq(J, err, rcond=1e-8)[0]
+            n = float(np.linalg.norm(dq))
+            if n > _IK_MAX_STEP:
+                dq *= _IK_MAX_STEP / n
+            step = 1.0
+            for _ls in range(12):
+                qn = q + step * dq
+                en = x - self.fk(qn)
+                nn = float(np.linalg.norm(en))
+                if nn < nerr:
+                    break
+                step *= 0.5
+            else:
+                return None
+            q, err, nerr = qn, en, nn
+        return q if nerr <= tol.IK_POSITION_ATOL else None
+
+    def branch_seeds(self, branch: str) -> list[np.ndarray]:
+        """Starting configurations of the IK for ``branch`` (the model's reference ones first)."""
+        return [s.copy() for s in self._seeds.get(branch, [])] + [self.reference_q.copy()]
+
+    def ik(
+        self,
+        x: Sequence[float] | np.ndarray,
+        *,
+        branch: str = "elbow_up",
+        q_guess: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Joint configuration placing the operational point at ``x`` on ``branch``.
+
+        Parameters
+        ----------
+        x : (3,) array
+            Target position in the base frame, m.
+        branch : str
+            ``"elbow_up"``, ``"elbow_down"`` (the elbow above / below the line from the
+            shoulder to the operational point) or ``"any"``.
+        q_guess : (3,) array, optional
+            Start of the Newton iterations (e.g. the solution at a nearby point); the
+            branch's reference seeds are tried after it.
+
+        Returns
+        -------
+        (3,) ndarray
+            A solution within the joint limits, accurate to ``tolerances.IK_POSITION_ATOL``.
+
+        Raises
+        ------
+        RobotModelError
+            If ``x`` is unreachable on that branch within the joint limits.
+        """
+        x = _vec("x", x)
+        self._check_branch_name(branch)
+        seeds = [] if q_guess is None else [_vec("q_guess", q_guess)]
+        seeds += self.branch_seeds(branch)
+        for s in seeds:
+            q = self._newton(x, s)
+            if q is None:
+                continue
+            q = self._wrap(q)
+            if q is not None and self._branch_ok(q, branch):
+                return q
+        raise RobotModelError(
+            f"{self.name}: position x = {np.round(x, 6).tolist()} m is unreachable on the "
+            f"{branch!r} branch within the joint limits; move the point (or the workspace box) "
+            "closer to the robot, or try another branch."
+        )
+
+
+# --------------------------------------------------------------------------- Pinocchio models
+def _pin():  # noqa: ANN202 - module
+    import pinocchio as pin
+
+    return pin
+
+
+class PinocchioRobot(Robot):
+    """A 3-DOF positioning arm backed by a Pinocchio model (``pin``).
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        A model with exactly three one-degree-of-freedom joints (``nq == nv == 3``).
+    frame : str
+        Operational frame; its origin is the operational point ``x``.
+    name : str
+        Model name.
+    seeds : dict, optional
+        IK seeds per branch, e.g. ``{"elbow_up": [q0]}``.
+    reference_q : (3,) array, optional
+        A configuration inside the workspace of interest (default: mid-range / zero).
+    """
+
+    def __init__(
+        self,
+        model,  # noqa: ANN001 - pinocchio.Model
+        frame: str,
+        *,
+        name: str,
+        seeds: dict[str, list[np.ndarray]] | None = None,
+        reference_q: np.ndarray | None = None,
+        description: str = "",
+    ) -> None:
+        pin = _pin()
+        if model.nq != 3 or model.nv != 3 or model.njoints != 4:
+            names = [model.names[i] for i in range(1, model.njoints)]
+            raise RobotModelError(
+                f"{name}: the model has {model.njoints - 1} joints (nq = {model.nq}, nv = {model.nv}): "
+                f"{', '.join(names)}; lock joints until exactly three one-DOF joints remain "
+                "(continuous joints count twice in nq: lock them or replace them by revolute ones)."
+            )
+        if not model.existFrame(frame):
+            frames = sorted({f.name for f in model.frames if f.name != "universe"})
+            raise RobotModelError(
+                f"{name}: unknown frame {frame!r}; valid frames are: {', '.join(frames)}."
+            )
+        self.model = model
+        self.data = model.createData()
+        self.frame_id = int(model.getFrameId(frame))
+        self.description = description
+        lo = np.array(model.lowerPositionLimit, dtype=float)
+        hi = np.array(model.upperPositionLimit, dtype=float)
+        lo[np.abs(lo) > 1e10] = -np.inf
+        hi[np.abs(hi) > 1e10] = np.inf
+        revolute = ["R" in model.joints[i].shortname().replace("JointModel", "") for i in range(1, 4)]
+        if reference_q is None:
+            mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+            reference_q = np.clip(np.zeros(3), lo, hi) if np.all(lo <= 0) and np.all(hi >= 0) else mid
+        super().__init__(
+            name=name,
+            frame=frame,
+            joint_names=[model.names[i] for i in range(1, 4)],
+            q_lower=lo,
+            q_upper=hi,
+            revolute=revolute,
+            reference_q=reference_q,
+        )
+        self._seeds = {k: [np.asarray(s, dtype=float) for s in v] for k, v in (seeds or {}).items()}
+        self._lwa = pin.LOCAL_WORLD_ALIGNED
+        self._pin = pin
+
+    # ------------------------------------------------------------------ primitives
+    def fk(self, q: np.ndarray) -> np.ndarray:
+        pin = self._pin
+        pin.forwardKinematics(self.model, self.data, q)
+        return pin.updateFramePlacement(self.model, self.data, self.frame_id).translation.copy()
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        J = self._pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, self._lwa)
+        return np.array(J[:3])
+
+    def jacobian_dot(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        pin = self._pin
+        pin.computeJointJacobiansTimeVariation(self.model, self.data, q, qd)
+        pin.updateFramePlacement(self.model, self.data, self.frame_id)
+        Jd = pin.getFrameJacobianTimeVariation(self.model, self.data, self.frame_id, self._lwa)
+        return np.array(Jd[:3])
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        M = self._pin.crba(self.model, self.data, q)
+        # crba fills the upper triangle only.
+        return np.triu(M) + np.triu(M, 1).T
+
+    def coriolis_matrix(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        return np.array(self._pin.computeCoriolisMatrix(self.model, self.data, q, qd))
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        return np.array(self._pin.computeGeneralizedGravity(self.model, self.data, q))
+
+    def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        return np.array(self._pin.aba(self.model, self.data, q, qd, tau))
+
+    def _elbow_height(self, q: np.ndarray) -> float:
+        pin = self._pin
+        pin.forwardKinematics(self.model, self.data, q)
+        s = self.data.oMi[2].translation
+        el = self.data.oMi[3].translation
+        w = pin.updateFramePlacement(self.model, self.data, self.frame_id).translation
+        d = w - s
+        nd = float(np.linalg.norm(d))
+        if nd < 1e-9:
+            return 0.0
+        d = d / nd
+        r = el - s
+        up = np.array([0.0, 0.0, 1.0])
+        up = up - up.dot(d) * d
+        nu = float(np.linalg.norm(up))
+        if nu < 1e-9:
+            return 0.0
+        return float((r - r.dot(d) * d).dot(up / nu))
+
+    def with_payload(self, mass_kg: float) -> PinocchioRobot:
+        """A copy with a point mass ``mass_kg`` (kg) at the operational point.
+
+        The mass is added to the inertia of the joint that carries the operational frame,
+        at the frame's origin (a point mass has no rotational inertia of its own).
+        """
+        m = float(mass_kg)
+        if not math.isfinite(m) or m < 0:
+            raise RobotModelError(f"payload mass must be a finite number >= 0 kg, got {mass_kg!r}.")
+        pin = self._pin
+        model = self.model.copy()
+        fr = model.frames[self.frame_id]
+        jid = fr.parentJoint
+        c = fr.placement.translation.copy()
+        model.inertias[jid] = model.inertias[jid] + pin.Inertia(m, c, np.zeros((3, 3)))
+        robot = PinocchioRobot(
+            model,
+            self.frame,
+            name=self.name if m == 0 else f"{self.name}+{m:g}kg",
+            seeds=self._seeds,
+            reference_q=self.reference_q,
+            description=self.description,
+        )
+        return robot
+
+
+def example_robot_data_dir() -> Path:
+    """Directory of the URDFs shipped by the ``example-robot-data`` package.
+
+    The package installs them under ``<site-packages>/cmeel.prefix/share/example-robot-data/
+    robots``; the site-packages directories of the running interpreter are searched.
+    """
+    import site
+    import sysconfig
+
+    candidates: list[Path] = []
+    for p in [sysconfig.get_paths().get("purelib"), sysconfig.get_paths().get("platlib"), *site.getsitepackages(), *sys.path]:
+        if p:
+            candidates.append(Path(p) / "cmeel.prefix" / "share" / "example-robot-data" / "robots")
+    candidates.append(Path(sys.prefix) / "share" / "example-robot-data" / "robots")
+    for c in candidates:
+        if c.is_dir():
+            return c
+    raise RobotModelError(
+        "example-robot-data URDFs not found; install them with `pip install example-robot-data`."
+    )
+
+
+def _build_urdf_model(path: Path):  # noqa: ANN202 - pinocchio.Model
+    pin = _pin()
+    if not path.is_file():
+        raise RobotModelError(f"URDF file {str(path)!r} not found.")
+    try:
+        return pin.buildModelFromUrdf(str(path))
+    except Exception as exc:  # pinocchio raises ValueError/RuntimeError on a bad URDF
+        raise RobotModelError(f"cannot read URDF {str(path)!r}: {exc}") from None
+
+
+def _reduce(model, lock: Sequence[str], values: Sequence[float], *, name: str):  # noqa: ANN001, ANN202
+    """Lock the named joints at ``values`` (``pin.buildReducedModel``)."""
+    pin = _pin()
+    valid = [model.names[i] for i in range(1, model.njoints)]
+    ids = []
+    for j in lock:
+        if not model.existJointName(j):
+            raise RobotModelError(f"{name}: unknown joint {j!r} to lock; valid joints are: {', '.join(valid)}.")
+        ids.append(int(model.getJointId(j)))
+    if len(set(ids)) != len(ids):
+        raise RobotModelError(f"{name}: a joint is listed twice in lock = {list(lock)}.")
+    vals = list(values) if values else [0.0] * len(lock)
+    q_ref = pin.neutral(model)
+    for jid, v in zip(ids, vals, strict=True):
+        jm = model.joints[jid]
+        if jm.nq != 1:
+            raise RobotModelError(
+                f"{name}: joint {model.names[jid]!r} has {jm.nq} configuration coordinates; only "
+                "one-DOF joints can be locked at a value (its neutral is used otherwise)."
+            )
+        lo, hi = model.lowerPositionLimit[jm.idx_q], model.upperPositionLimit[jm.idx_q]
+        if not (lo - 1e-9 <= v <= hi + 1e-9):
+            raise RobotModelError(
+                f"{name}: lock value {v!r} of joint {model.names[jid]!r} is outside its limits [{lo:g}, {hi:g}]."
+            )
+        q_ref[jm.idx_q] = v
+    if not ids:
+        return model
+    return pin.buildReducedModel(model, sorted(ids), q_ref)
+
+
+def load_urdf(
+    path: str | Path,
+    frame: str,
+    lock: Sequence[str] = (),
+    lock_values: Sequence[float] = (),
+    *,
+    name: str | None = None,
+) -> PinocchioRobot:
+    """A 3-DOF positioning arm from a URDF, with ``lock`` joints fixed at ``lock_values``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The URDF file (meshes are not needed).
+    frame : str
+        Operational frame (a link or joint name of the URDF).
+    lock : sequence of str
+        Joints to lock; exactly three one-DOF joints must remain.
+    lock_values : sequence of float
+        Values of the locked joints (rad or m); zeros when empty.
+    name : str, optional
+        Model name (default: the file stem).
+
+    Raises
+    ------
+    RobotModelError
+        For a missing or invalid file, an unknown joint or frame (naming the valid ones),
+        or a model that does not reduce to three one-DOF joints.
+    """
+    p = Path(path)
+    nm = name or p.stem
+    model = _build_urdf_model(p)
+    if lock_values and len(lock_values) != len(lock):
+        raise RobotModelError(f"{nm}: {len(lock_values)} lock values for {len(lock)} locked joints.")
+    reduced = _reduce(model, lock, lock_values, name=nm)
+    return PinocchioRobot(reduced, frame, name=nm, description=f"URDF {p.name}, locked {list(lock)}")
+
+
+# --------------------------------------------------------------------------- built-ins
+#: UR5: the three wrist joints are locked at these values (rad); operational frame tool0.
+UR5_LOCK = ("wrist_1_joint", "wrist_2_joint", "wrist_3_joint")
+#: Panda: joints locked (rad) to leave joints 1, 2, 4 as a positioning arm (see :func:`panda`).
+PANDA_LOCK = {
+    "panda_joint3": 0.0,
+    "panda_joint5": 0.0,
+    "panda_joint6": math.pi / 2,
+    "panda_joint7": math.pi / 4,
+    "panda_finger_joint1": 0.0,
+    "panda_finger_joint2": 0.0,
+}
+
+
+def ur5(frame: str = "tool0", lock_values: Sequence[float] = (0.0, 0.0, 0.0)) -> PinocchioRobot:
+    """Universal Robots UR5 (example-robot-data ``ur5_robot.urdf``), wrist locked.
+
+    Active joints: ``shoulder_pan_joint``, ``shoulder_lift_joint``, ``elbow_joint``.
+    Locked: ``wrist_1_joint``, ``wrist_2_joint``, ``wrist_3_joint`` at ``lock_values``
+    (default 0 rad). Operational point: origin of frame ``tool0``.
+    Elbow up: shoulder lift negative (upper arm raised), elbow positive.
+    """
+    path = example_robot_data_dir() / "ur_description" / "urdf" / "ur5_robot.urdf"
+    model = _build_urdf_model(path)
+    reduced = _reduce(model, UR5_LOCK, lock_values, name="ur5")
+    seeds = {
+        "elbow_up": [np.array([-0.45, -1.2, 1.9]), np.array([0.0, -1.0, 1.2])],
+        "elbow_down": [np.array([-0.45, -0.3, -1.9]), np.array([0.0, -1.6, -1.2])],
+    }
+    return PinocchioRobot(
+        reduced,
+        frame,
+        name="ur5",
+        seeds=seeds,
+        reference_q=np.array([-0.45, -1.2, 1.9]),
+        description="UR5 (example-robot-data), wrist_1/2/3 locked at "
+        f"{list(lock_values)} rad, operational frame {frame}",
+    )
+
+
+def panda(frame: str = "panda_hand_tcp") -> PinocchioRobot:
+    """Franka Emika Panda (example-robot-data ``panda.urdf``) reduced to a positioning arm.
+
+    Active joints: ``panda_joint1`` (base yaw), ``panda_joint2`` (shoulder pitch),
+    ``panda_joint4`` (elbow). Locked (rad): ``panda_joint3 = 0``, ``panda_joint5 = 0``,
+    ``panda_joint6 = π/2``, ``panda_joint7 = π/4`` (the wrist of Franka's "ready" pose) and
+    both fingers at 0 m (closed). Operational point: origin of ``panda_hand_tcp`` (between
+    the fingertips). ``panda_joint4`` is limited to [−3.07, −0.07] rad, so the elbow only
+    bends one way: only the ``elbow_up`` branch exists.
+    """
+    path = example_robot_data_dir() / "panda_description" / "urdf" / "panda.urdf"
+    model = _build_urdf_model(path)
+    reduced = _reduce(model, tuple(PANDA_LOCK), tuple(PANDA_LOCK.values()), name="panda")
+    seeds = {"elbow_up": [np.array([0.0, 0.3, -2.4]), np.array([0.0, 0.0, -1.8])]}
+    return PinocchioRobot(
+        reduced,
+        frame,
+        name="panda",
+        seeds=seeds,
+        reference_q=np.array([0.0, 0.3, -2.4]),
+        description="Franka Panda (example-robot-data), joints 1, 2, 4 active; joint3 = 0, "
+        f"joint5 = 0, joint6 = π/2, joint7 = π/4, fingers 0; operational frame {frame}",
+    )
+
+
+# Puma 560 parameters: standard DH and link inertial parameters as tabulated by
+# P. I. Corke and B. Armstrong-Hélouvry, "A search for consensus among model parameters
+# reported for the PUMA 560 robot", Proc. IEEE ICRA 1994, pp. 1608-1613, which takes the
+# kinematics and link masses, centres of mass and inertias from B. Armstrong, O. Khatib and
+# J. Burdick, "The explicit dynamic model and inertial parameters of the PUMA 560 arm",
+# Proc. IEEE ICRA 1986, pp. 510-518; the motor inertias Jm and gear ratios G are those of
+# the same consensus table. They are the values of Corke's Robotics Toolbox model
+# ``mdl_puma560`` / ``Puma560``. The joint limits are those the toolbox quotes from
+# Wang & Chen, "A combined optimization method for solving the inverse kinematics problem
+# of mechanical manipulators", IEEE Trans. Robotics and Automation 7(4), 1991 (in the DH
+# convention above, joint 2 in [-45°, 225°] and joint 3 in [-225°, 45°]). Rows: (d m, a m, alpha rad, mass kg, r_com m in link frame
+# i, [Ixx, Iyy, Izz] kg m² about the COM in link frame i, Jm kg m², G, qlim deg).
+_PUMA_DH = (
+    (0.0, 0.0, math.pi / 2, 0.0, (0.0, 0.0, 0.0), (0.0, 0.35, 0.0), 200e-6, -62.6111, (-160.0, 160.0)),
+    (0.0, 0.4318, 0.0, 17.4, (-0.3638, 0.006, 0.2275), (0.13, 0.524, 0.539), 200e-6, 107.815, (-45.0, 225.0)),
+    (0.15005, 0.0203, -math.pi / 2, 4.8, (-0.0203, -0.0141, 0.070), (0.066, 0.086, 0.0125), 200e-6, -53.7063, (-225.0, 45.0)),
+    (0.4318, 0.0, math.pi / 2, 0.82, (0.0, 0.019, 0.0), (1.8e-3, 1.3e-3, 1.8e-3), 33e-6, 76.0364, (-110.0, 170.0)),
+    (0.0, 0.0, -math.pi / 2, 0.34, (0.0, 0.0, 0.0), (0.3e-3, 0.4e-3, 0.3e-3), 33e-6, 71.923, (-100.0, 100.0)),
+    (0.0, 0.0, 0.0, 0.09, (0.0, 0.0, 0.032), (0.15e-3, 0.15e-3, 0.04e-3), 33e-6, 76.686, (-266.0, 266.0)),
+)
+
+
+def _puma560_full_model(*, armature: bool = True):  # noqa: ANN202 - pinocchio.Model
+    """The six-joint Puma 560 built joint by joint from the standard DH table above.
+
+    Standard DH: ``T_i = Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i)``. Joint i rotates about z of
+    frame i−1, so the Pinocchio joint i sits at frame i−1 (its placement in joint i−1 is
+    ``S_{i−1} = Tz(d) Tx(a) Rx(α)`` of the previous row) and the link-i body, whose inertial
+    parameters are given in DH frame i, is placed at ``S_i`` in joint i. Base frame: DH
+    frame 0, at the shoulder (intersection of axes 1 and 2), z up. With ``armature`` the
+    reflected motor inertia ``Jm G²`` is added on each joint's diagonal of ``B_Q``.
+    """
+    pin = _pin()
+    model = pin.Model()
+    model.name = "puma560"
+    model.gravity = pin.Motion(np.array([0.0, 0.0, -GRAVITY]), np.zeros(3))
+
+    def S(d: float, a: float, alpha: float) -> pin.SE3:
+        c, s = math.cos(alpha), math.sin(alpha)
+        R = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+        return pin.SE3(R, np.array([a, 0.0, d]))
+
+    parent = 0
+    placement = pin.SE3.Identity()
+    deg = math.pi / 180
+    for i, (d, a, alpha, m, r, inertia, jm, gear, qlim) in enumerate(_PUMA_DH, start=1):
+        jid = model.addJoint(
+            parent,
+            pin.JointModelRZ(),
+            placement,
+            f"joint{i}",
+            np.array([1e3]),  # max effort (not used)
+            np.array([1e3]),  # max velocity (not used)
+            np.array([qlim[0] * deg]),
+            np.array([qlim[1] * deg]),
+        )
+        model.addJointFrame(jid, -1)
+        Si = S(d, a, alpha)
+        body = pin.Inertia(m, np.array(r), np.diag(inertia))
+        model.appendBodyToJoint(jid, Si.act(body), pin.SE3.Identity())
+        model.addBodyFrame(f"link{i}", jid, Si, -1)
+        if armature:
+            model.armature[jid - 1] = jm * gear**2
+        parent, placement = jid, Si
+    # The wrist centre: origin of DH frame 4 (= 5 = 6), d4 along the axis of joint 4.
+    d4 = _PUMA_DH[3][0]
+    model.addFrame(
+        pin.Frame(
+            "wrist_center",
+            4,
+            model.getFrameId("link4"),
+            pin.SE3(np.eye(3), np.array([0.0, 0.0, d4])),
+            pin.FrameType.OP_FRAME,
+        )
+    )
+    return model
+
+
+def puma560(frame: str = "wrist_center", *, armature: bool = True) -> PinocchioRobot:
+    """Unimation Puma 560, first three joints, built by hand from published parameters.
+
+    The six-joint model (:func:`_puma560_full_model`, parameters cited there) is reduced by
+    locking joints 4-6 at 0; the wrist links' masses stay in the model, rigidly attached
+    to link 3. Operational point: the wrist centre (origin of DH frame 4, a distance
+    ``d4 = 0.4318 m`` along the forearm). Base frame: DH frame 0 at the shoulder.
+    ``armature`` adds the reflected rotor inertias ``Jm G²`` (0.78, 2.32, 0.58 kg m²).
+    """
+    full = _puma560_full_model(armature=armature)
+    reduced = _reduce(full, ("joint4", "joint5", "joint6"), (0.0, 0.0, 0.0), name="puma560")
+    seeds = {
+        "elbow_up": [np.array([0.4, 1.4, -3.6]), np.array([0.0, 0.8, -2.6])],
+        "elbow_down": [np.array([0.4, -0.6, 0.6]), np.array([0.0, -0.2, 0.2])],
+    }
+    return PinocchioRobot(
+        reduced,
+        frame,
+        name="puma560",
+        seeds=seeds,
+        reference_q=np.array([0.4, 1.4, -3.6]),
+        description="Puma 560 (Corke & Armstrong-Hélouvry 1994 parameters), joints 1-3, wrist "
+        f"locked at 0, operational frame {frame}",
+    )
+
+
+# --------------------------------------------------------------------------- analytic model
+class PointRobot(Robot):
+    r"""An analytic Cartesian mechanism with closed-form inertia, ``q = x`` (``J = I``).
+
+    Each prismatic axis j drives its carriage through a variable-ratio transmission, so
+    that its reflected inertia depends on the position; the kinetic energy is
+    ``T = ½ ẋ^T B(x) ẋ`` with
+
+    .. math:: B(x) = \operatorname{diag}(b_1, b_2, b_3),\qquad
+              b_j(x) = m_j + \sum_i w_{ji}\,(x_i - s_i)^2 ,
+
+    and the potential energy ``m_g g₀ x_3``. Because ``B`` is diagonal and every term is
+    separable in the coordinates, the bounds over a box are closed-form
+    (:meth:`exact_bounds`): λ_m/λ_M are the extreme ``b_j`` (the minimum at the point of
+    the box nearest to ``s``, the maximum at the farthest corner), and since
+    ``Σ e_i ∂B/∂x_i = diag(e·∇b_j)``, ``max_{‖e‖=1} ‖Σ e_i ∂B/∂x_i‖ = max_j ‖∇b_j(x)‖`` with
+    ``∇b_j = 2 w_j ⊙ (x − s)``, largest at the corner farthest from ``s``.
+
+    Parameters
+    ----------
+    masses : (3,) float
+        ``m_j`` > 0, kg.
+    weights : (3, 3) float
+        ``w_{ji}`` >= 0, kg/m².
+    center : (3,) float
+        ``s``, m.
+    gravity_mass : float
+        ``m_g``, kg (gravity acts along −z).
+    """
+
+    def __init__(
+        self,
+        masses: Sequence[float] = (4.0, 3.0, 2.0),
+        weights: Sequence[Sequence[float]] | np.ndarray = ((20.0, 10.0, 5.0), (5.0, 30.0, 10.0), (10.0, 5.0, 40.0)),
+        center: Sequence[float] = (0.38, 0.02, 0.12),
+        gravity_mass: float = 9.0,
+        *,
+        name: str = "point",
+    ) -> None:
+        m = np.asarray(masses, dtype=float)
+        w = np.asarray(weights, dtype=float)
+        if m.shape != (3,) or np.any(m <= 0) or w.shape != (3, 3) or np.any(w < 0):
+            raise RobotModelError("point model: masses must be three numbers > 0 and weights a 3×3 array >= 0.")
+        self.masses = m
+        self.weights = w
+        self.center = _vec("center", center)
+        self.gravity_mass = float(gravity_mass)
+        inf = np.full(3, np.inf)
+        super().__init__(
+            name=name,
+            frame="tool",
+            joint_names=("x", "y", "z"),
+            q_lower=-inf,
+            q_upper=inf,
+            revolute=(False, False, False),
+            reference_q=self.center.copy(),
+        )
+
+    def _b(self, x: np.ndarray) -> np.ndarray:
+        return self.masses + self.weights @ (x - self.center) ** 2
+
+    def _grad_b(self, x: np.ndarray) -> np.ndarray:
+        """``[j, i] = ∂b_j/∂x_i = 2 w_ji (x_i − s_i)``."""
+        return 2.0 * self.weights * (x - self.center)[None, :]
+
+    def fk(self, q: np.ndarray) -> np.ndarray:
+        return np.asarray(q, dtype=float).copy()
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        return np.eye(3)
+
+    def jacobian_dot(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        return np.zeros((3, 3))
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        return np.diag(self._b(np.asarray(q, dtype=float)))
+
+    def coriolis_matrix(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        # Christoffel: C_kj = Σ_i ½(∂B_kj/∂q_i + ∂B_ki/∂q_j − ∂B_ij/∂q_k) q̇_i, B diagonal.
+        G = self._grad_b(np.asarray(q, dtype=float))  # G[j, i] = ∂b_j/∂q_i
+        qd = np.asarray(qd, dtype=float)
+        C = np.zeros((3, 3))
+        for k in range(3):
+            for j in range(3):
+                c = 0.0
+                if k == j:
+                    c += 0.5 * G[k] @ qd  # ½ Σ_i ∂b_k/∂q_i q̇_i
+                c += 0.5 * G[k, j] * qd[k]  # ½ ∂B_kk/∂q_j q̇_k  (i = k term)
+                c -= 0.5 * G[j, k] * qd[j]  # −½ ∂B_jj/∂q_k q̇_j (i = j term)
+                C[k, j] = c
+        return C
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        return np.array([0.0, 0.0, self.gravity_mass * GRAVITY])
+
+    def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        qd = np.asarray(qd, dtype=float)
+        rhs = np.asarray(tau, dtype=float) - self.coriolis_matrix(q, qd) @ qd - self.gravity(q)
+        return rhs / self._b(q)
+
+    def joint_derivatives(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        G = self._grad_b(np.asarray(q, dtype=float))
+        dM = np.zeros((3, 3, 3))
+        for k in range(3):
+            dM[k] = np.diag(G[:, k])
+        return np.zeros((3, 3, 3)), dM
+
+    def _elbow_height(self, q: np.ndarray) -> float:
+        return 1.0  # a Cartesian mechanism has a single branch: accept every branch name
+
+    def _branch_ok(self, q: np.ndarray, branch: str) -> bool:
+        return True
+
+    def ik(
+        self,
+        x: Sequence[float] | np.ndarray,
+        *,
+        branch: str = "elbow_up",
+        q_guess: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """``q = x`` (every branch name is accepted: the mechanism has one solution)."""
+        self._check_branch_name(branch)
+        return _vec("x", x).copy()
+
+    def with_payload(self, mass_kg: float) -> PointRobot:
+        """A copy with ``mass_kg`` added to every ``m_j`` and to ``m_g``."""
+        m = float(mass_kg)
+        if not math.isfinite(m) or m < 0:
+            raise RobotModelError(f"payload mass must be a finite number >= 0 kg, got {mass_kg!r}.")
+        return PointRobot(
+            self.masses + m,
+            self.weights,
+            self.center,
+            self.gravity_mass + m,
+            name=self.name if m == 0 else f"{self.name}+{m:g}kg",
+        )
+
+    def exact_bounds(self, workspace: Workspace) -> tuple[float, float, float]:
+        """Closed-form ``(λ_m, λ_M, Φ)`` of this model over ``workspace``, eqs. (28), (37).
+
+        ``Φ = e_max · max_x max_j ‖∇b_j(x)‖``. All three are exact (guaranteed and tight).
+        """
+        lo = np.asarray(workspace.lower, dtype=float)
+        hi = np.asarray(workspace.upper, dtype=float)
+        s = self.center
+        near = np.clip(s, lo, hi) - s  # per-axis offset of the nearest point
+        far = np.maximum(np.abs(lo - s), np.abs(hi - s))  # per-axis farthest offset
+        lam_min = float(np.min(self.masses + self.weights @ near**2))
+        lam_max = float(np.max(self.masses + self.weights @ far**2))
+        grad_max = float(np.max(2.0 * np.sqrt((self.weights**2) @ far**2)))
+        return lam_min, lam_max, workspace.e_max * grad_max
+
+    def exact_extreme_points(self, workspace: Workspace) -> dict[str, np.ndarray]:
+        """Where the exact extremes occur: ``{"lambda_min": x, "lambda_max": x, "phi": x}``."""
+        lo = np.asarray(workspace.lower, dtype=float)
+        hi = np.asarray(workspace.upper, dtype=float)
+        s = self.center
+        far_pt = np.where(np.abs(lo - s) >= np.abs(hi - s), lo, hi)
+        return {"lambda_min": np.clip(s, lo, hi), "lambda_max": far_pt, "phi": far_pt}
+
+
+# --------------------------------------------------------------------------- factory
+_BUILTINS: dict[str, Callable[..., Robot]] = {}
+
+
+def load_robot(spec: RobotSpec) -> Robot:
+    """Build the robot a :class:`~lyapforce.spec.RobotSpec` names, with its payload.
+
+    Parameters
+    ----------
+    spec : RobotSpec
+        ``name`` one of ``ur5``, ``panda``, ``puma560``, ``point``, ``urdf``. For the
+        built-ins ``frame`` overrides the default operational frame; for ``ur5``,
+        ``lock_values`` (three values) overrides the wrist angles. ``urdf`` needs
+        ``urdf``, ``frame`` and ``lock``.
+
+    Raises
+    ------
+    RobotModelError
+        Unknown frame or joint (naming the valid ones), unreadable URDF, or a model that
+        does not reduce to three one-DOF joints.
+    """
+    if not isinstance(spec, RobotSpec):
+        raise RobotModelError(f"load_robot expects a RobotSpec, got {type(spec).__name__}.")
+    name = spec.name
+    if name != "urdf" and spec.lock and name != "ur5":
+        raise RobotModelError(
+            f"robot.lock: the built-in {name!r} fixes its own locked joints; use name = 'urdf' "
+            "with a URDF file to choose them."
+        )
+    if name == "ur5":
+        if spec.lock and tuple(spec.lock) != UR5_LOCK:
+            raise RobotModelError(f"robot.lock: the UR5 built-in locks {', '.join(UR5_LOCK)}; got {list(spec.lock)}.")
+        vals = spec.lock_values or (0.0, 0.0, 0.0)
+        if len(vals) != 3:
+            raise RobotModelError("robot.lock_values: the UR5 built-in needs three wrist angles (rad).")
+        robot: Robot = ur5(spec.frame or "tool0", vals)
+    elif name == "panda":
+        robot = panda(spec.frame or "panda_hand_tcp")
+    elif name == "puma560":
+        robot = puma560(spec.frame or "wrist_center")
+    elif name == "point":
+        if spec.frame not in (None, "tool"):
+            raise RobotModelError(f"unknown frame {spec.frame!r} for the point model; its only frame is 'tool'.")
+        robot = PointRobot()
+    else:
+        if not spec.frame:
+            raise RobotModelError("robot.frame: a URDF robot needs the name of its operational frame.")
+        robot = load_urdf(spec.urdf or "", spec.frame, spec.lock, spec.lock_values)
+    if spec.payload:
+        robot = robot.with_payload(spec.payload)
+    return robot
