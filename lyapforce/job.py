@@ -1,0 +1,918 @@
+"""The main job: problem → bounds → gains → certificate → simulations → a frozen :class:`JobResult`.
+
+This is where the numbers of a stability report are computed, by calling the other
+modules in the order of the package's data flow (spec → symbolic → conditions →
+synthesis / robots → bounds → simulate). :mod:`lyapforce.report` only renders a
+:class:`JobResult`; it computes nothing.
+
+Stages of :func:`run_job`:
+
+1. **bounds** — λ_m, λ_M and Φ of eqs. (28) and (37) from the robot model over the
+   workspace (:func:`lyapforce.bounds.plant_bounds_for`), or the raw ``[bounds]`` table.
+2. **derivation** — the symbolic rebuild of the proof and its errata table
+   (:func:`lyapforce.symbolic.derive`).
+3. **design** — the gains: tuned (:func:`lyapforce.synthesis.tune`) unless the problem
+   fixes ``[gains]``; then checked (:func:`lyapforce.conditions.check`): ρ window,
+   conditions (41)–(43), margins.
+4. **certificate** — the eigenvalues of the blocks of P (40) at the worst-case B and of
+   the −V̇ bound (38); the numpy re-check is what decides "certified".
+5. **simulations** — the paper's law (16) against full compensation (9)+(11) in the
+   contact scenario, the unplanned-contact scenario, and a small campaign over sampled
+   uncertainty (:mod:`lyapforce.simulate`).
+6. **region** — the certified region in the (k_P, k_D) plane at the chosen k_F, k_I.
+
+Every sub-result is a small frozen dataclass of plain numbers, strings, tuples and
+arrays, so a :class:`JobResult` prints, compares field by field and serialises with
+:func:`lyapforce.spec.to_dict`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from importlib import metadata
+from typing import Any
+
+import numpy as np
+
+from . import __version__
+from ._progress import progress_bar
+from .spec import Gains, Problem
+
+__all__ = [
+    "Extremum",
+    "BoundsSummary",
+    "EquationRow",
+    "DerivationSummary",
+    "ConditionRow",
+    "DesignSummary",
+    "EigenBlock",
+    "CertificateSummary",
+    "Metric",
+    "Trace",
+    "RunSummary",
+    "CampaignSummary",
+    "RegionGrid",
+    "JobResult",
+    "QUICK",
+    "FULL",
+    "JobSettings",
+    "run_job",
+    "collect_versions",
+]
+
+#: Distributions whose versions a report lists (import name in brackets where it differs).
+VERSIONED_PACKAGES = ("lyapforce", "cvxpy", "clarabel", "pin", "numpy", "sympy", "scipy", "typst")
+
+
+# --------------------------------------------------------------------------- sub-results
+@dataclass(frozen=True)
+class Extremum:
+    """Where one bound is attained over the workspace.
+
+    Parameters
+    ----------
+    quantity : str
+        ``"lambda_min"``, ``"lambda_max"`` or ``"phi"``.
+    value : float
+        The bound, kg.
+    x : tuple of float, optional
+        Operational point (m, base frame) where it occurs.
+    q : tuple of float, optional
+        Joint configuration (rad or m) where it occurs.
+    """
+
+    quantity: str
+    value: float
+    x: tuple[float, ...] | None = None
+    q: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class BoundsSummary:
+    """Plant bounds of eqs. (28) and (37) and where they occur.
+
+    Parameters
+    ----------
+    lambda_min, lambda_max : float
+        λ_m (may be None for raw bounds without it) and λ_M, kg.
+    phi : float
+        Φ of (28), kg.
+    kind : str
+        ``"user"``, ``"sampled estimate"`` or ``"guaranteed"``.
+    source : str
+        Free text: where the numbers come from.
+    robot : str
+        Robot model name (``""`` for raw bounds).
+    sigma_min_j : float, optional
+        Smallest singular value of J over the workspace, m/rad.
+    samples : int, optional
+        Number of workspace samples.
+    safety_factor : float
+        Factor applied to λ_M and Φ (and 1/factor to λ_m).
+    extrema : tuple of Extremum
+        Where each bound occurs.
+    """
+
+    lambda_min: float | None
+    lambda_max: float
+    phi: float
+    kind: str
+    source: str
+    robot: str = ""
+    sigma_min_j: float | None = None
+    samples: int | None = None
+    safety_factor: float = 1.0
+    extrema: tuple[Extremum, ...] = ()
+
+
+@dataclass(frozen=True)
+class EquationRow:
+    """One row of the errata table: a printed equation of the paper against the derivation.
+
+    Parameters
+    ----------
+    eq : str
+        Equation number, e.g. ``"43"``.
+    agrees : bool
+        Whether the printed form agrees with the derivation.
+    printed, derived : str
+        The two forms, as given by :func:`lyapforce.symbolic.derive`.
+    note : str
+        One-line comment.
+    assumption : str
+        Assumption the step rests on, if any.
+    """
+
+    eq: str
+    agrees: bool
+    printed: str
+    derived: str
+    note: str = ""
+    assumption: str = ""
+
+
+@dataclass(frozen=True)
+class DerivationSummary:
+    """The symbolic derivation as the report shows it.
+
+    Parameters
+    ----------
+    conditions : tuple of (str, str)
+        ``(eq, LaTeX)`` of each derived condition (41)–(43).
+    rho_window : tuple of (str, str, str)
+        ``(side, eq, LaTeX)`` of each bound of the ρ window (``side`` is ``"lower"``/``"upper"``).
+    equations : tuple of EquationRow
+        The errata table.
+    """
+
+    conditions: tuple[tuple[str, str], ...]
+    rho_window: tuple[tuple[str, str, str], ...]
+    equations: tuple[EquationRow, ...]
+
+
+@dataclass(frozen=True)
+class ConditionRow:
+    """One condition (41)–(43) evaluated at the chosen gains and ρ.
+
+    Parameters
+    ----------
+    eq : str
+        Equation number.
+    holds : bool
+        Whether the strict inequality holds.
+    slack : float
+        lhs − rhs of the inequality written as lhs > rhs (units of the condition).
+    relative_slack : float, optional
+        Slack divided by the magnitude of the right-hand side.
+    """
+
+    eq: str
+    holds: bool
+    slack: float
+    relative_slack: float | None = None
+
+
+@dataclass(frozen=True)
+class DesignSummary:
+    """The gains, the ρ window and the margins.
+
+    Parameters
+    ----------
+    gains : Gains
+        The gains of the law (16).
+    origin : str
+        ``"tuned"`` (from :func:`lyapforce.synthesis.tune`) or ``"given"`` (``[gains]``).
+    certified : bool
+        The verdict of the numeric certificate.
+    rho : float, optional
+        The ρ used by the certificate, 1/s.
+    rho_interval : tuple of float, optional
+        The open window (ρ_lower, ρ_upper) allowed by (41)–(43); None when empty.
+    conditions : tuple of ConditionRow
+        Slack of each condition at ρ.
+    dissipation_margin : float, optional
+        μ: the smallest eigenvalue of the (38) ẋ/e matrix at ρ (mixed units).
+    robustness : float, optional
+        γ*: the largest factor by which λ_M and Φ may both grow with the gains certified.
+    robustness_min : float
+        The factor the design was required to reach.
+    decay_rate : float, optional
+        Worst-case decay rate of the linearised closed loop, 1/s (sampled).
+    objective : str
+        What ``tune`` maximised, under which constraints.
+    active_limits : tuple of str
+        Gain limits at which the design sits.
+    solver : str
+        Solver name and status.
+    """
+
+    gains: Gains
+    origin: str
+    certified: bool
+    rho: float | None
+    rho_interval: tuple[float, float] | None
+    conditions: tuple[ConditionRow, ...] = ()
+    dissipation_margin: float | None = None
+    robustness: float | None = None
+    robustness_min: float = 1.0
+    decay_rate: float | None = None
+    objective: str = ""
+    active_limits: tuple[str, ...] = ()
+    solver: str = ""
+
+
+@dataclass(frozen=True)
+class EigenBlock:
+    """Eigenvalues of one certificate matrix.
+
+    Parameters
+    ----------
+    name : str
+        Short label, e.g. ``"P40_xe(λ_M)"``.
+    description : str
+        What the matrix is.
+    eigenvalues : tuple of float
+        Its eigenvalues (``numpy.linalg.eigvalsh``), ascending.
+    positive : bool
+        Whether it passed the positive-definiteness test of the certificate.
+    """
+
+    name: str
+    description: str
+    eigenvalues: tuple[float, ...]
+    positive: bool
+
+
+@dataclass(frozen=True)
+class CertificateSummary:
+    """The numeric certificate: ρ and the eigenvalues of P (40) and of the −V̇ bound (38).
+
+    Parameters
+    ----------
+    rho : float, optional
+        The certificate's ρ, 1/s.
+    blocks : tuple of EigenBlock
+        Each matrix checked.
+    verified : bool
+        Whether every block passed (this alone decides "certified").
+    rtol : float
+        Relative eigenvalue tolerance of the check.
+    """
+
+    rho: float | None
+    blocks: tuple[EigenBlock, ...]
+    verified: bool
+    rtol: float
+
+
+@dataclass(frozen=True)
+class Metric:
+    """A named number with its unit.
+
+    Parameters
+    ----------
+    name : str
+        Label.
+    value : float or bool or None
+        The value (None when not applicable).
+    unit : str
+        Unit, ``""`` when dimensionless.
+    """
+
+    name: str
+    value: float | bool | None
+    unit: str = ""
+
+
+@dataclass(frozen=True)
+class Trace:
+    """Time series of one simulation, as the report plots them.
+
+    Parameters
+    ----------
+    t : ndarray
+        Time, s.
+    force : ndarray
+        Normal contact force nᵀf, N.
+    force_desired : float
+        f_dn, N.
+    normal_error : ndarray
+        nᵀ(x − x∞), m.
+    tangential_error : ndarray
+        ‖(I − nnᵀ)(x − x_d)‖, m.
+    lyapunov : ndarray, optional
+        V(t) of (29), J (NaN where not defined).
+    in_contact : ndarray of bool
+        Whether the end effector presses on the plane.
+    """
+
+    t: np.ndarray
+    force: np.ndarray
+    force_desired: float
+    normal_error: np.ndarray
+    tangential_error: np.ndarray
+    lyapunov: np.ndarray | None
+    in_contact: np.ndarray
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """One simulation: scenario, controller, metrics and a trace.
+
+    Parameters
+    ----------
+    scenario : str
+        ``"contact"``, ``"unplanned"``, ...
+    controller : str
+        ``"paper"`` (law (16)) or ``"full"`` (law (9)+(11)).
+    converged : bool
+        Whether the run ended within tolerance of x∞ (12) and f_d (13).
+    metrics : tuple of Metric
+        The run's metrics.
+    trace : Trace
+        Its time series.
+    """
+
+    scenario: str
+    controller: str
+    converged: bool
+    metrics: tuple[Metric, ...]
+    trace: Trace
+
+
+@dataclass(frozen=True)
+class CampaignSummary:
+    """Summary of a campaign of runs over sampled uncertainty.
+
+    Parameters
+    ----------
+    runs : int
+        Number of runs.
+    successes : int
+        Runs meeting the success criteria.
+    criteria : str
+        What counts as success.
+    sampled : str
+        What was sampled.
+    worst : tuple of Metric
+        Worst value of each metric over the runs.
+    seconds : float
+        Wall time, s.
+    """
+
+    runs: int
+    successes: int
+    criteria: str
+    sampled: str
+    worst: tuple[Metric, ...]
+    seconds: float
+
+    @property
+    def success_rate(self) -> float:
+        """Share of successful runs, in [0, 1]."""
+        return self.successes / self.runs if self.runs else 0.0
+
+
+@dataclass(frozen=True)
+class RegionGrid:
+    """The certified region on a (k_P, k_D) grid at fixed k_F, k_I.
+
+    Parameters
+    ----------
+    kp : ndarray, shape (m,)
+        Grid of k_P, N/m (log-spaced).
+    kd : ndarray, shape (l,)
+        Grid of k_D, N s/m (log-spaced).
+    certified : ndarray of bool, shape (l, m)
+        ``certified[i, j]`` for ``(kd[i], kp[j])``.
+    kf, ki : float
+        The fixed k_F and k_I.
+    chosen : tuple of float
+        The chosen (k_P, k_D).
+    limits : tuple of float
+        (kp_min, kp_max, kd_min, kd_max) of the problem, drawn as a box.
+    """
+
+    kp: np.ndarray
+    kd: np.ndarray
+    certified: np.ndarray
+    kf: float
+    ki: float
+    chosen: tuple[float, float]
+    limits: tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class JobResult:
+    """Everything a stability report shows, computed by :func:`run_job`.
+
+    Parameters
+    ----------
+    problem : Problem
+        The design problem.
+    source : str
+        Where it came from (a path, or ``"built-in default"``).
+    command : str
+        The command that reproduces the report.
+    created : str
+        UTC time stamp, ISO 8601.
+    quick : bool
+        Whether the job ran in quick mode (short simulations, tiny campaign, coarse grid).
+    versions : tuple of (str, str)
+        Versions of lyapforce and of its solvers and libraries.
+    bounds : BoundsSummary
+        Stage 1.
+    derivation : DerivationSummary
+        Stage 2.
+    design : DesignSummary
+        Stage 3.
+    certificate : CertificateSummary
+        Stage 4.
+    runs : tuple of RunSummary
+        Stage 5: single simulations.
+    campaign : CampaignSummary, optional
+        Stage 5: the campaign.
+    region : RegionGrid, optional
+        Stage 6.
+    timings : tuple of (str, float)
+        Wall time of each stage, s.
+    notes : tuple of str
+        Warnings raised along the way (solver inaccurate, a stage skipped, ...).
+    """
+
+    problem: Problem
+    source: str
+    command: str
+    created: str
+    quick: bool
+    versions: tuple[tuple[str, str], ...]
+    bounds: BoundsSummary
+    derivation: DerivationSummary
+    design: DesignSummary
+    certificate: CertificateSummary
+    runs: tuple[RunSummary, ...] = ()
+    campaign: CampaignSummary | None = None
+    region: RegionGrid | None = None
+    timings: tuple[tuple[str, float], ...] = ()
+    notes: tuple[str, ...] = field(default=())
+
+
+# --------------------------------------------------------------------------- settings
+@dataclass(frozen=True)
+class JobSettings:
+    """Sizes of the job's work.
+
+    Parameters
+    ----------
+    duration : float, optional
+        Simulated time of each run, s (None: the problem's ``simulation.duration``).
+    campaign_runs : int
+        Runs of the campaign (0 skips it).
+    campaign_workers : int
+        Local worker processes for the campaign.
+    region_points : int
+        Grid points per axis of the certified-region picture.
+    trace_points : int
+        Samples kept of each trace for plotting.
+    """
+
+    duration: float | None
+    campaign_runs: int
+    campaign_workers: int
+    region_points: int
+    trace_points: int
+
+
+#: Quick mode: short simulations, a tiny campaign, a coarse region (tests, previews).
+QUICK = JobSettings(duration=1.0, campaign_runs=4, campaign_workers=1, region_points=41, trace_points=400)
+#: The full job (default).
+FULL = JobSettings(duration=None, campaign_runs=24, campaign_workers=2, region_points=121, trace_points=1500)
+
+
+# --------------------------------------------------------------------------- helpers
+def collect_versions(packages: Sequence[str] = VERSIONED_PACKAGES) -> tuple[tuple[str, str], ...]:
+    """Installed versions of ``packages`` (``"not installed"`` when absent).
+
+    Parameters
+    ----------
+    packages : sequence of str
+        Distribution names.
+
+    Returns
+    -------
+    tuple of (str, str)
+    """
+    out = []
+    for name in packages:
+        if name == "lyapforce":
+            out.append((name, __version__))
+            continue
+        try:
+            out.append((name, metadata.version(name)))
+        except metadata.PackageNotFoundError:
+            out.append((name, "not installed"))
+    return tuple(out)
+
+
+def _opt_float(value: Any) -> float | None:
+    if value is None:
+        return None
+    v = float(value)
+    return v if np.isfinite(v) else None
+
+
+def _vec(value: Any) -> tuple[float, ...] | None:
+    if value is None:
+        return None
+    return tuple(float(v) for v in np.ravel(np.asarray(value, dtype=float)))
+
+
+def _get(obj: Any, *names: str, default: Any = None) -> Any:
+    """First attribute (or mapping key) of ``obj`` among ``names`` that exists."""
+    for name in names:
+        if isinstance(obj, Mapping) and name in obj:
+            return obj[name]
+        if hasattr(obj, name):
+            return getattr(obj, name)
+    return default
+
+
+def _timed(timings: list[tuple[str, float]], name: str, fn: Callable[[], Any]) -> Any:
+    t0 = time.perf_counter()
+    out = fn()
+    timings.append((name, time.perf_counter() - t0))
+    return out
+
+
+def _stiffness(problem: Problem) -> tuple[float, float]:
+    env = problem.environment
+    return (float(env.stiffness_min), float(env.stiffness_max))
+
+
+def default_command(source: str | None) -> str:
+    """The ``lyapforce report`` command line that reproduces a report of ``source``."""
+    arg = "" if source in (None, "built-in default") else f" {source}"
+    return f"lyapforce report{arg} --html report.html --pdf report.pdf"
+
+
+# --------------------------------------------------------------------------- stages
+def _bounds_stage(problem: Problem, show_progress: bool | None) -> tuple[Any, BoundsSummary]:
+    """Stage 1: plant bounds (28), (37) via :func:`lyapforce.bounds.plant_bounds_for`."""
+    from .bounds import plant_bounds_for
+
+    br = plant_bounds_for(problem, show_progress=show_progress)
+    pb = br.to_plant_bounds()
+    extrema = []
+    for key in ("lambda_min", "lambda_max", "phi"):
+        where = _get(br, f"{key}_at", f"where_{key}", default=None)
+        if where is None:
+            where = _get(_get(br, "where", "extrema", default={}) or {}, key, default=None)
+        if where is None:
+            continue
+        extrema.append(
+            Extremum(
+                quantity=key,
+                value=float(_get(br, key)),
+                x=_vec(_get(where, "x", default=None)),
+                q=_vec(_get(where, "q", default=None)),
+            )
+        )
+    robot_name = problem.robot.name if (problem.robot is not None and problem.bounds is None) else ""
+    summary = BoundsSummary(
+        lambda_min=_opt_float(pb.lambda_min),
+        lambda_max=float(pb.lambda_max),
+        phi=float(pb.phi),
+        kind=str(_get(br, "kind", default="user")),
+        source=pb.source,
+        robot=str(_get(br, "robot", "robot_name", default=robot_name) or robot_name),
+        sigma_min_j=_opt_float(_get(br, "sigma_min_J", "sigma_min_j", default=None)),
+        samples=None if _get(br, "samples", default=None) is None else int(_get(br, "samples")),
+        safety_factor=float(_get(br, "safety_factor", default=1.0) or 1.0),
+        extrema=tuple(extrema),
+    )
+    return pb, summary
+
+
+def _derivation_stage() -> DerivationSummary:
+    """Stage 2: the derived conditions (41)-(43), the ρ window and the errata table."""
+    import sympy
+
+    from .symbolic import derive
+
+    d = derive()
+    conditions = tuple((eq, sympy.latex(rel)) for eq, rel in sorted(d.conditions.items()))
+    window = []
+    for side in ("lower", "upper"):
+        for eq, expr in sorted(getattr(d.rho_window, side).items()):
+            window.append((side, str(eq), sympy.latex(expr)))
+    rows = tuple(
+        EquationRow(
+            eq=str(e.eq),
+            agrees=bool(e.agrees),
+            printed=str(e.printed),
+            derived=str(e.derived),
+            note=str(e.note),
+            assumption=str(e.assumption),
+        )
+        for e in d.equations
+    )
+    return DerivationSummary(conditions=conditions, rho_window=tuple(window), equations=rows)
+
+
+_BLOCK_DESCRIPTIONS = {
+    "q38": "−V̇ bound (38), (ẋ, e) block, ⊗ I₃",
+    "p40_xe_max": "P (40), (ẋ, e) block at B = λ_M I",
+    "p40_xe_min": "P (40), (ẋ, e) block at B = λ_m I",
+    "p40_s": "P (40), (s_n, ṡ_n) block × k",
+}
+
+
+def _design_stage(problem: Problem, pb: Any, notes: list[str]) -> tuple[Any, DesignSummary]:
+    """Stage 3: gains (tuned, or the problem's) and their check: window, slacks, margins."""
+    from .conditions import check
+
+    stiffness = _stiffness(problem)
+    tuned = None
+    if problem.gains is not None:
+        gains, origin = problem.gains, "given in the problem file"
+        rho = problem.design.rho
+    else:
+        import warnings
+
+        from .synthesis import tune
+
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            tuned = tune(pb, problem.limits, stiffness=stiffness, design=problem.design)
+        notes.extend(f"tune: {w.message}" for w in caught)
+        gains, origin = tuned.gains, "tuned by lyapforce.synthesis.tune"
+        rho = _get(tuned, "rho", default=None)
+    chk = check(gains, pb, rho=rho, stiffness=stiffness)
+    conditions = []
+    for eq, cr in sorted(dict(_get(chk, "conditions", default={}) or {}).items()):
+        conditions.append(
+            ConditionRow(
+                eq=str(eq),
+                holds=bool(_get(cr, "holds")),
+                slack=float(_get(cr, "slack")),
+                relative_slack=_opt_float(_get(cr, "relative_slack", default=None)),
+            )
+        )
+    margins = _get(chk, "margins", default=None)
+    interval = _get(chk, "rho_interval", default=None)
+    src = tuned if tuned is not None else chk
+    active = _get(tuned, "active_limits", "active", default=()) if tuned is not None else ()
+    status = _get(tuned, "status", default="") if tuned is not None else ""
+    solver = _get(tuned, "solver", default="") if tuned is not None else ""
+    decay = _get(src, "decay_rate", "linearized_decay_rate", default=None)
+    summary = DesignSummary(
+        gains=gains,
+        origin=origin,
+        certified=bool(_get(chk, "certified")),
+        rho=_opt_float(_get(chk, "rho", default=None)),
+        rho_interval=None if interval is None else (float(interval[0]), float(interval[1])),
+        conditions=tuple(conditions),
+        dissipation_margin=_opt_float(_get(margins, "dissipation", default=None)),
+        robustness=_opt_float(_get(margins, "robustness", default=None)),
+        robustness_min=float(problem.design.robustness_min),
+        decay_rate=_opt_float(decay),
+        objective=str(_get(tuned, "objective", default="")) if tuned is not None
+        else "none: the gains were given in the problem file, not designed",
+        active_limits=tuple(str(a) for a in (active or ())),
+        solver=" ".join(str(s) for s in (solver, status) if s),
+    )
+    return chk, summary
+
+
+def _certificate_stage(chk: Any) -> CertificateSummary:
+    """Stage 4: the certificate's matrices and eigenvalues; the numpy re-check decides."""
+    from . import tolerances
+    from .conditions import verify_certificate
+
+    cert = _get(chk, "certificate", default=None)
+    if cert is None:
+        return CertificateSummary(rho=None, blocks=(), verified=False, rtol=tolerances.CERTIFICATE_EIG_RTOL)
+    verified = bool(verify_certificate(cert))
+    blocks = []
+    eig = _get(cert, "eigenvalues", default=None)
+    items = eig.items() if isinstance(eig, Mapping) else ()
+    for name, values in items:
+        vals = tuple(float(v) for v in np.sort(np.ravel(np.asarray(values, dtype=float))))
+        scale = max((abs(v) for v in vals), default=0.0)
+        positive = bool(vals) and vals[0] > tolerances.CERTIFICATE_EIG_RTOL * scale
+        blocks.append(
+            EigenBlock(
+                name=str(name),
+                description=_BLOCK_DESCRIPTIONS.get(str(name).lower(), ""),
+                eigenvalues=vals,
+                positive=positive,
+            )
+        )
+    return CertificateSummary(
+        rho=_opt_float(_get(cert, "rho", default=None)),
+        blocks=tuple(blocks),
+        verified=verified,
+        rtol=tolerances.CERTIFICATE_EIG_RTOL,
+    )
+
+
+#: (attribute of lyapforce.simulate.SimulationMetrics, label, unit) shown in reports.
+RUN_METRICS: tuple[tuple[str, str, str], ...] = (
+    ("final_force_error", "final force error", "N"),
+    ("final_tangential_error", "final tangential error", "m"),
+    ("distance_to_equilibrium", "distance to x∞ (12)", "m"),
+    ("force_overshoot", "force overshoot", "N"),
+    ("settling_time", "settling time", "s"),
+    ("contact_losses", "contact losses", ""),
+    ("max_penetration", "largest penetration", "m"),
+    ("v_nonincreasing", "V non-increasing", ""),
+)
+
+
+def _trace(res: Any, problem: Problem, points: int) -> Trace:
+    """Down-sample a :class:`lyapforce.simulate.SimulationResult` to what the plots show."""
+    t = np.asarray(res.t, dtype=float)
+    idx = np.unique(np.linspace(0, len(t) - 1, min(points, len(t))).round().astype(int))
+    n = np.asarray(problem.environment.normal, dtype=float)
+    x0 = np.asarray(problem.environment.point, dtype=float)
+    x = np.asarray(res.x, dtype=float)[idx]
+    f = np.asarray(res.f, dtype=float)[idx]
+    x_d = np.asarray(res.x_d, dtype=float)
+    x_d = x_d[idx] if x_d.ndim == 2 else np.broadcast_to(x_d, x.shape)
+    tangential = (x - x_d) - np.outer((x - x_d) @ n, n)
+    V = None if res.V is None else np.asarray(res.V, dtype=float)[idx]
+    return Trace(
+        t=t[idx],
+        force=f @ n,
+        force_desired=float(problem.task.force),
+        normal_error=(x - np.asarray(res.x_inf, dtype=float)) @ n,
+        tangential_error=np.linalg.norm(tangential, axis=1),
+        lyapunov=V,
+        in_contact=(x - x0) @ n > 0.0,
+    )
+
+
+def _run_summary(res: Any, problem: Problem, points: int) -> RunSummary:
+    m = res.metrics
+    metrics = tuple(Metric(label, _get(m, attr, default=None), unit) for attr, label, unit in RUN_METRICS)
+    s = res.summary
+    return RunSummary(
+        scenario=str(s.scenario),
+        controller=str(s.controller),
+        converged=bool(m.converged),
+        metrics=metrics,
+        trace=_trace(res, problem, points),
+    )
+
+
+def _simulation_problem(problem: Problem, notes: list[str]) -> Problem:
+    """The problem the simulations run on: raw-bounds problems use the analytic point model."""
+    if problem.robot is not None:
+        return problem
+    from .spec import RobotSpec
+
+    notes.append(
+        "The problem gives raw bounds and no [robot]: the simulations use the analytic point "
+        "model (robot.name = \"point\")."
+    )
+    return dataclasses.replace(problem, robot=RobotSpec(name="point"))
+
+
+def _runs_stage(
+    problem: Problem, gains: Gains, rho: float | None, settings: JobSettings, progress: Any
+) -> tuple[RunSummary, ...]:
+    """Stage 5a: the paper's law against full compensation, and unplanned contact."""
+    from .robots import load_robot
+    from .simulate import simulate
+
+    robot = load_robot(problem.robot)
+    out = []
+    for scenario, controller in (("contact", "paper"), ("contact", "full"), ("unplanned", "paper")):
+        res = simulate(
+            problem,
+            gains,
+            controller=controller,
+            scenario=scenario,
+            rho=rho,
+            robot=robot,
+            duration=settings.duration,
+        )
+        out.append(_run_summary(res, problem, settings.trace_points))
+        progress.advance()
+    return tuple(out)
+
+
+def _campaign_stage(problem: Problem, gains: Gains, rho: float | None, settings: JobSettings) -> CampaignSummary | None:
+    """Stage 5b: a small campaign over sampled uncertainty (:mod:`lyapforce.campaign`)."""
+    if settings.campaign_runs <= 0:
+        return None
+    raise NotImplementedError  # wired when lyapforce.campaign lands
+
+
+def _region_stage(problem: Problem, pb: Any, gains: Gains, settings: JobSettings) -> RegionGrid:
+    """Stage 6: the certified region on a (k_P, k_D) grid at the chosen k_F, k_I."""
+    raise NotImplementedError  # wired when lyapforce.conditions lands
+
+
+STAGES = ("bounds", "derivation", "design", "certificate", "simulations", "campaign", "region")
+
+
+def run_job(
+    problem: Problem,
+    *,
+    show_progress: bool | None = None,
+    quick: bool = False,
+    source: str | None = None,
+    command: str | None = None,
+) -> JobResult:
+    """Run the main job on a problem and return everything its report shows.
+
+    Parameters
+    ----------
+    problem : Problem
+        The design problem (e.g. :func:`lyapforce.spec.load_problem`).
+    show_progress : bool, optional
+        Progress bars: None (default) when stderr is a terminal, False never, True always.
+    quick : bool
+        Quick mode (:data:`QUICK`): short simulations, a tiny campaign, a coarse region
+        grid — for tests and previews. Default: :data:`FULL`.
+    source : str, optional
+        Where the problem came from (a path), shown in the report; default
+        ``"built-in default"`` when ``problem`` is the default, else ``problem.name``.
+    command : str, optional
+        The command that reproduces the report; default a ``lyapforce report`` line.
+
+    Returns
+    -------
+    JobResult
+
+    Raises
+    ------
+    LyapforceError
+        From any stage (bad problem, singular workspace, infeasible design, ...).
+    """
+    settings = QUICK if quick else FULL
+    if source is None:
+        source = problem.name
+    notes: list[str] = []
+    timings: list[tuple[str, float]] = []
+    with progress_bar(len(STAGES) + 2, "main job", show=show_progress) as bar:
+        pb, bounds = _timed(timings, "bounds", lambda: _bounds_stage(problem, False if show_progress is False else show_progress))
+        bar.advance()
+        derivation = _timed(timings, "derivation", _derivation_stage)
+        bar.advance()
+        chk, design = _timed(timings, "design", lambda: _design_stage(problem, pb, notes))
+        bar.advance()
+        certificate = _timed(timings, "certificate", lambda: _certificate_stage(chk))
+        bar.advance()
+        if design.certified != certificate.verified:
+            notes.append("The check's verdict and the certificate's re-check disagree; the report trusts the re-check.")
+        sim_problem = _simulation_problem(problem, notes)
+        runs = _timed(
+            timings, "simulations", lambda: _runs_stage(sim_problem, design.gains, design.rho, settings, bar)
+        )
+        campaign = _timed(timings, "campaign", lambda: _campaign_stage(sim_problem, design.gains, design.rho, settings))
+        bar.advance()
+        region = _timed(timings, "region", lambda: _region_stage(problem, pb, design.gains, settings))
+        bar.advance()
+    return JobResult(
+        problem=problem,
+        source=source,
+        command=command if command is not None else default_command(source),
+        created=datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        quick=quick,
+        versions=collect_versions(),
+        bounds=bounds,
+        derivation=derivation,
+        design=design,
+        certificate=certificate,
+        runs=runs,
+        campaign=campaign,
+        region=region,
+        timings=tuple(timings),
+        notes=tuple(notes),
+    )

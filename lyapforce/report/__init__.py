@@ -1,0 +1,97 @@
+"""Stability reports of a :class:`~lyapforce.job.JobResult`, in HTML and PDF.
+
+The report package renders; it computes nothing. :func:`lyapforce.job.run_job` computes
+every number and picture's data; :func:`render_html` writes one self-contained HTML file
+(inline SVG, MathML, nothing fetched from the network) and :func:`render_pdf` a PDF
+typeset with the ``typst`` Python package. Everything user-supplied is escaped in the
+HTML (Jinja2 autoescape) and reaches typst only as JSON data, never as markup.
+
+Examples
+--------
+>>> from lyapforce.job import run_job
+>>> from lyapforce.report import write_reports
+>>> from lyapforce.spec import default_problem
+>>> files = write_reports(run_job(default_problem()), "out")  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..job import JobResult
+from ._context import SECTIONS
+from .figures import report_figures
+from .html import render_html
+from .pdf import render_pdf
+
+__all__ = ["SECTIONS", "ReportFiles", "render_html", "render_pdf", "write_reports", "write_report_files"]
+
+
+@dataclass(frozen=True)
+class ReportFiles:
+    """Paths of the files a report was written to.
+
+    Parameters
+    ----------
+    html : Path, optional
+        The HTML report.
+    pdf : Path, optional
+        The PDF report.
+    """
+
+    html: Path | None
+    pdf: Path | None
+
+
+def write_report_files(
+    job: JobResult, *, html: str | Path | None = None, pdf: str | Path | None = None
+) -> ReportFiles:
+    """Write the HTML and/or PDF report of ``job`` to the given paths.
+
+    The figures are drawn once and shared by both renderers.
+
+    Parameters
+    ----------
+    job : JobResult
+        The computed job.
+    html : str or Path, optional
+        Where to write the HTML report (parent directories are created).
+    pdf : str or Path, optional
+        Where to write the PDF report.
+
+    Returns
+    -------
+    ReportFiles
+    """
+    figures = report_figures(job) if (html is not None or pdf is not None) else []
+    html_path = pdf_path = None
+    if html is not None:
+        html_path = Path(html)
+        html_path.parent.mkdir(parents=True, exist_ok=True)
+        html_path.write_text(render_html(job, figures=figures), encoding="utf-8")
+    if pdf is not None:
+        pdf_path = Path(pdf)
+        pdf_path.parent.mkdir(parents=True, exist_ok=True)
+        pdf_path.write_bytes(render_pdf(job, figures=figures))
+    return ReportFiles(html=html_path, pdf=pdf_path)
+
+
+def write_reports(job_result: JobResult, out_dir: str | Path) -> ReportFiles:
+    """Write ``report.html`` and ``report.pdf`` of a job into ``out_dir``.
+
+    This is what ``lyapforce tune --report DIR`` calls.
+
+    Parameters
+    ----------
+    job_result : JobResult
+        The computed job (from :func:`lyapforce.job.run_job`).
+    out_dir : str or Path
+        Directory, created if missing.
+
+    Returns
+    -------
+    ReportFiles
+    """
+    out = Path(out_dir)
+    return write_report_files(job_result, html=out / "report.html", pdf=out / "report.pdf")

@@ -1,0 +1,298 @@
+"""The report's view model: a :class:`~lyapforce.job.JobResult` as plain, formatted strings.
+
+Both renderers read the same dictionary, so the HTML and the PDF print the same digits.
+It holds only str, bool, int, lists and dicts, and goes to typst as JSON (through
+``sys_inputs``), where it is read as data, never parsed as markup.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ..job import JobResult, RunSummary
+from ._format import fmt, fmt_interval, fmt_vec
+
+__all__ = ["SECTIONS", "build_context", "sym"]
+
+#: (id, title) of every section of a report, in order.
+SECTIONS: tuple[tuple[str, str], ...] = (
+    ("summary", "Summary"),
+    ("problem", "Problem"),
+    ("bounds", "Plant bounds"),
+    ("derivation", "Derived conditions and errata"),
+    ("gains", "Gains, ρ window and margins"),
+    ("certificate", "Certificate"),
+    ("simulations", "Simulations"),
+    ("region", "Certified region"),
+    ("reproduce", "Versions and reproduction"),
+)
+
+_SCENARIO = {
+    "contact": "contact from rest near the equilibrium",
+    "unplanned": "unplanned contact (start in free space)",
+    "setpoint": "set-point change along the surface",
+}
+_CONTROLLER = {"paper": "paper law (16)", "full": "full compensation (9)+(11)"}
+
+
+def sym(base: str, sub: str = "", sup: str = "") -> dict[str, str]:
+    """A symbol as data (base letter, subscript, superscript), rendered by each template.
+
+    Parameters
+    ----------
+    base : str
+        Base letter, e.g. ``"k"``, ``"λ"``.
+    sub : str
+        Subscript, e.g. ``"P"``.
+    sup : str
+        Superscript.
+    """
+    return {"base": base, "sub": sub, "sup": sup}
+
+
+def _gain_rows(job: JobResult) -> list[dict[str, Any]]:
+    g = job.design.gains
+    lim = job.problem.limits
+    active = set(job.design.active_limits)
+    rows = []
+    for key, s, unit in (
+        ("kp", sym("k", "P"), "N/m"),
+        ("kd", sym("k", "D"), "N·s/m"),
+        ("kf", sym("k", "F"), "1"),
+        ("ki", sym("k", "I"), "1/s"),
+    ):
+        r = getattr(lim, key)
+        hit = sorted(a for a in active if key in a.replace("limits.", "").split("."))
+        rows.append(
+            {
+                "key": key,
+                "symbol": s,
+                "value": fmt(getattr(g, key)),
+                "unit": unit,
+                "min": fmt(r.lo),
+                "max": fmt(r.hi),
+                "active": ", ".join(hit),
+            }
+        )
+    return rows
+
+
+def _problem_rows(job: JobResult) -> dict[str, list[dict[str, str]]]:
+    p = job.problem
+    out: dict[str, list[dict[str, str]]] = {}
+    if p.robot is not None:
+        r = p.robot
+        rows = [{"label": "model", "value": r.name}]
+        if r.urdf:
+            rows.append({"label": "URDF", "value": r.urdf})
+        if r.frame:
+            rows.append({"label": "operational frame", "value": r.frame})
+        if r.lock:
+            vals = r.lock_values or (0.0,) * len(r.lock)
+            rows.append(
+                {"label": "locked joints", "value": ", ".join(f"{j} = {fmt(v)}" for j, v in zip(r.lock, vals, strict=True))}
+            )
+        rows.append({"label": "payload", "value": f"{fmt(r.payload)} kg"})
+        out["Robot"] = rows
+    else:
+        out["Robot"] = [{"label": "model", "value": "none: raw bounds given in the problem file"}]
+    if p.workspace is not None:
+        w = p.workspace
+        out["Workspace"] = [
+            {"label": "box lower corner", "value": f"{fmt_vec(w.lower)} m"},
+            {"label": "box upper corner", "value": f"{fmt_vec(w.upper)} m"},
+            {"label": "error radius e_max", "value": f"{fmt(w.e_max)} m"},
+            {"label": "IK branch", "value": w.branch},
+        ]
+    env = p.environment
+    out["Environment"] = [
+        {"label": "normal n (into the surface)", "value": fmt_vec(env.normal)},
+        {"label": "plane point x0", "value": f"{fmt_vec(env.point)} m"},
+        {"label": "nominal stiffness k", "value": f"{fmt(env.stiffness)} N/m"},
+        {"label": "stiffness range [k_min, k_max]", "value": f"[{fmt(env.stiffness_min)}, {fmt(env.stiffness_max)}] N/m"},
+    ]
+    out["Task"] = [
+        {"label": "position set point x_d", "value": f"{fmt_vec(p.task.position)} m"},
+        {"label": "desired normal force f_dn", "value": f"{fmt(p.task.force)} N"},
+    ]
+    out["Design and simulation"] = [
+        {"label": "required robustness factor γ_min", "value": fmt(p.design.robustness_min)},
+        {"label": "fixed ρ", "value": "chosen by the design" if p.design.rho is None else f"{fmt(p.design.rho)} 1/s"},
+        {"label": "simulated time", "value": f"{fmt(p.simulation.duration)} s" + (" (quick mode: shortened)" if job.quick else "")},
+        {"label": "controller sample period T", "value": "continuous" if p.simulation.sample_period == 0 else f"{fmt(p.simulation.sample_period)} s"},
+    ]
+    return out
+
+
+def _bounds(job: JobResult) -> dict[str, Any]:
+    b = job.bounds
+    where = {e.quantity: e for e in b.extrema}
+    rows = []
+    for key, s, value in (
+        ("lambda_min", sym("λ", "m"), b.lambda_min),
+        ("lambda_max", sym("λ", "M"), b.lambda_max),
+        ("phi", sym("Φ"), b.phi),
+    ):
+        e = where.get(key)
+        rows.append(
+            {
+                "key": key,
+                "symbol": s,
+                "value": fmt(value),
+                "unit": "kg",
+                "x": fmt_vec(e.x) if e is not None and e.x is not None else "—",
+                "q": fmt_vec(e.q) if e is not None and e.q is not None else "—",
+            }
+        )
+    return {
+        "rows": rows,
+        "kind": b.kind,
+        "source": b.source,
+        "robot": b.robot or "—",
+        "sigma_min_j": fmt(b.sigma_min_j),
+        "samples": "—" if b.samples is None else str(b.samples),
+        "safety_factor": fmt(b.safety_factor),
+    }
+
+
+def _metric_table(runs: tuple[RunSummary, ...]) -> dict[str, Any]:
+    names: list[tuple[str, str]] = []
+    for run in runs:
+        for m in run.metrics:
+            if (m.name, m.unit) not in names:
+                names.append((m.name, m.unit))
+    header = [{"name": n, "unit": u} for n, u in names]
+    rows = []
+    for run in runs:
+        by = {(m.name, m.unit): m for m in run.metrics}
+        rows.append(
+            {
+                "scenario": _SCENARIO.get(run.scenario, run.scenario),
+                "controller": _CONTROLLER.get(run.controller, run.controller),
+                "converged": fmt(run.converged),
+                "cells": [fmt(by[k].value) if k in by else "—" for k in names],
+            }
+        )
+    return {"header": header, "rows": rows}
+
+
+def build_context(job: JobResult) -> dict[str, Any]:
+    """Turn a job result into the report's view model.
+
+    Parameters
+    ----------
+    job : JobResult
+        The computed job.
+
+    Returns
+    -------
+    dict
+        JSON-ready: str, bool, int, list and dict only.
+    """
+    d = job.design
+    cert = job.certificate
+    verdict = (
+        "CERTIFIED: the numeric certificate holds for these gains."
+        if d.certified and cert.verified
+        else "NOT CERTIFIED: the numeric certificate does not hold for these gains."
+    )
+    runs_by_scenario: dict[str, list[str]] = {}
+    for i, run in enumerate(job.runs):
+        runs_by_scenario.setdefault(run.scenario, []).append(str(i))
+    campaign = None
+    if job.campaign is not None:
+        c = job.campaign
+        campaign = {
+            "runs": str(c.runs),
+            "successes": str(c.successes),
+            "success_rate": f"{fmt(100.0 * c.success_rate, 3)} %",
+            "criteria": c.criteria,
+            "sampled": c.sampled,
+            "seconds": fmt(c.seconds, 3),
+            "worst": [{"name": m.name, "value": fmt(m.value), "unit": m.unit} for m in c.worst],
+        }
+    region = None
+    if job.region is not None:
+        r = job.region
+        region = {
+            "kf": fmt(r.kf),
+            "ki": fmt(r.ki),
+            "kp": fmt(r.chosen[0]),
+            "kd": fmt(r.chosen[1]),
+            "points": f"{len(r.kp)} × {len(r.kd)}",
+        }
+    return {
+        "sections": [{"id": i, "title": t} for i, t in SECTIONS],
+        "name": job.problem.name,
+        "description": job.problem.description,
+        "source": job.source,
+        "created": job.created,
+        "quick": job.quick,
+        "command": job.command,
+        "certified": bool(d.certified and cert.verified),
+        "verdict": verdict,
+        "problem": [{"title": k, "rows": v} for k, v in _problem_rows(job).items()],
+        "bounds": _bounds(job),
+        "derivation": {
+            "conditions": [{"eq": eq, "latex": tex} for eq, tex in job.derivation.conditions],
+            "window": [{"side": s, "eq": eq, "latex": tex} for s, eq, tex in job.derivation.rho_window],
+            "equations": [
+                {
+                    "eq": e.eq,
+                    "agrees": e.agrees,
+                    "verdict": "agrees" if e.agrees else "ERRATUM",
+                    "printed": e.printed,
+                    "derived": e.derived,
+                    "note": e.note,
+                    "assumption": e.assumption,
+                }
+                for e in job.derivation.equations
+            ],
+            "errata": sum(not e.agrees for e in job.derivation.equations),
+        },
+        "design": {
+            "origin": d.origin,
+            "certified": fmt(d.certified),
+            "gains": _gain_rows(job),
+            "rho": fmt(d.rho),
+            "rho_interval": fmt_interval(d.rho_interval),
+            "conditions": [
+                {"eq": c.eq, "holds": fmt(c.holds), "slack": fmt(c.slack), "relative": fmt(c.relative_slack)}
+                for c in d.conditions
+            ],
+            "margins": [
+                {"name": "dissipation margin μ (smallest eigenvalue of Q38 at ρ; mixed units)", "value": fmt(d.dissipation_margin)},
+                {"name": "robustness factor γ* (λ_M and Φ may both grow by this factor)", "value": fmt(d.robustness)},
+                {"name": "required robustness factor γ_min", "value": fmt(d.robustness_min)},
+                {"name": "worst-case decay rate of the linearised loop (1/s, sampled)", "value": fmt(d.decay_rate)},
+            ],
+            "objective": d.objective,
+            "active_limits": ", ".join(d.active_limits) or "none",
+            "solver": d.solver or "—",
+        },
+        "certificate": {
+            "rho": fmt(cert.rho),
+            "verified": fmt(cert.verified),
+            "rtol": fmt(cert.rtol),
+            "blocks": [
+                {
+                    "name": b.name,
+                    "description": b.description,
+                    "eigenvalues": ", ".join(fmt(v) for v in b.eigenvalues),
+                    "min": fmt(min(b.eigenvalues) if b.eigenvalues else None),
+                    "positive": fmt(b.positive),
+                }
+                for b in cert.blocks
+            ],
+        },
+        "simulations": {
+            "table": _metric_table(job.runs),
+            "scenarios": list(runs_by_scenario),
+            "campaign": campaign,
+        },
+        "region": region,
+        "versions": [{"name": n, "version": v} for n, v in job.versions],
+        "timings": [{"stage": s, "seconds": fmt(t, 3)} for s, t in job.timings],
+        "total_seconds": fmt(sum(t for _, t in job.timings), 3),
+        "notes": list(job.notes),
+    }

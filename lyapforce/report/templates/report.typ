@@ -1,0 +1,218 @@
+// lyapforce stability report (PDF, typst).
+// Every value comes from sys.inputs as JSON data or as figure bytes: nothing
+// user-supplied is ever parsed as typst markup.
+#let d = json(bytes(sys.inputs.data))
+#let fig(id) = image(bytes(sys.inputs.at("fig_" + id)), format: "svg", width: 100%)
+// Header cells of a table, in bold.
+#let th(..cells) = cells.pos().map(c => strong(c))
+
+#set document(title: "Stability report: " + d.name, author: "lyapforce " + d.version)
+#set page(
+  paper: "a4",
+  margin: (x: 1.8cm, y: 2cm),
+  header: context {
+    if counter(page).get().first() > 1 [
+      #set text(8pt, fill: luma(90))
+      Stability report: #d.name #h(1fr) lyapforce #d.version
+    ]
+  },
+  footer: context [
+    #set text(8pt, fill: luma(90))
+    #h(1fr) #counter(page).display("1 / 1", both: true)
+  ],
+)
+#set text(size: 10pt, lang: "en")
+#set par(justify: true)
+#set heading(numbering: "1.")
+#show heading.where(level: 1): it => block(above: 1.4em, below: 0.8em)[#text(13pt, it)]
+#show table: set text(8.5pt)
+#show table: set par(justify: false)
+#show raw: set text(8pt)
+#set table(stroke: (x, y) => (bottom: 0.4pt + luma(190)), inset: (x: 4pt, y: 3pt))
+
+#let sym(s) = {
+  emph(s.base)
+  if s.sub != "" { sub(s.sub) }
+  if s.sup != "" { super(s.sup) }
+}
+#let eqn(num, body) = grid(
+  columns: (1fr, auto),
+  align: (center + horizon, right + horizon),
+  body, if num == "" [] else [(#num)],
+)
+#let kv(rows) = table(
+  columns: (auto, 1fr),
+  ..rows.map(r => (strong(r.label), r.value)).flatten(),
+)
+#let verdict-box(ok, body) = block(
+  width: 100%, inset: 7pt,
+  fill: if ok { rgb("#eef7ef") } else { rgb("#fbeeee") },
+  stroke: (left: 3pt + if ok { rgb("#1b6e2a") } else { rgb("#a31515") }),
+  text(weight: "bold", fill: if ok { rgb("#1b6e2a") } else { rgb("#a31515") }, body),
+)
+
+#align(center)[
+  #text(17pt, weight: "bold")[Stability report: #d.name]
+  #v(0.2em)
+  #text(10pt, fill: luma(70), d.description)
+  #v(0.2em)
+  #text(8.5pt, fill: luma(90))[Problem: #raw(d.source) · generated #d.created by lyapforce #d.version #if d.quick [· *quick mode* (short simulations, tiny campaign, coarse grid)]]
+]
+
+= Summary
+#verdict-box(d.certified, d.verdict)
+Controller: the parallel force/position law (16) of Chiaverini and Siciliano,
+#eqn("16", $ u = -k_D dot(x) + k_P Delta x + g(x) + f_d + k_F Delta f + k_I integral_0^t Delta f dif tau $)
+acting on the arm in operational space (2) in contact with a frictionless elastic plane (8):
+#eqn("2", $ B(x) dot.double(x) + C(x, dot(x)) dot(x) + g(x) = u - f $)
+#eqn("8", $ f = k n n^T (x - x_0) quad "while" n^T (x - x_0) > 0 $)
+#table(
+  columns: 3,
+  ..th([gain], [value], [unit]),
+  ..d.design.gains.map(g => (sym(g.symbol), g.value, g.unit)).flatten(),
+  emph[ρ], d.design.rho, [1/s],
+)
+Predicted equilibrium (12)–(13): the force error vanishes, $f_infinity = f_d$, at the expense of a position error along $n$:
+#eqn("12", $ x_infinity = n f_(d n) / k + n n^T x_0 + (I - n n^T) x_d $)
+
+= Problem
+#for group in d.problem [
+  *#group.title*
+  #kv(group.rows)
+]
+*Gain limits*
+#table(
+  columns: 4,
+  ..th([gain], [min], [max], [unit]),
+  ..d.design.gains.map(g => (sym(g.symbol), g.min, g.max, g.unit)).flatten(),
+)
+
+= Plant bounds
+The conditions need only two facts about the arm: the largest eigenvalue $lambda_M$ of the
+operational-space inertia $B(x)$ (37) and the bound $Phi$ of its derivative along the error (28):
+#eqn("37", $ lambda_m I <= B(x) <= lambda_M I $)
+#eqn("28", $ norm(sum_(i=1)^3 e_i (partial B) / (partial x_i)) <= Phi $)
+#table(
+  columns: 5,
+  ..th([bound], [value], [unit], [where: $x$ (m)], [where: $q$ (rad)]),
+  ..d.bounds.rows.map(r => (sym(r.symbol), r.value, r.unit, r.x, r.q)).flatten(),
+)
+#kv((
+  (label: "kind", value: d.bounds.kind),
+  (label: "source", value: d.bounds.source),
+  (label: "robot model", value: d.bounds.robot),
+  (label: [smallest $sigma_min (J)$ over the workspace], value: d.bounds.sigma_min_j),
+  (label: "workspace samples", value: d.bounds.samples),
+  (label: "safety factor", value: d.bounds.safety_factor),
+))
+
+= Derived conditions and errata
+The closed loop (27) is written in $z = (dot(x), e, s_n)$ with the Lyapunov function
+$V = 1/2 z^T P z$ (29), where
+#eqn("30", $ P = mat(B, -rho B, 0; -rho B, k_P I + k'_F k n n^T, k_I k n; 0^T, k_I k n^T, rho k_I k) $)
+lyapforce re-derives the proof symbolically. With the bounds (28) and (37), $V >= 0$ and
+$dot(V) <= 0$ hold when the following conditions hold for some $rho > 0$ (derived forms):
+#eqn("41", $ k_D - rho lambda_M - (rho Phi) / 2 > (rho k_D^2) / (4 k_P) $)
+#eqn("42", $ rho (1 + k_F) > k_I $)
+#eqn("43", $ k_P > rho^2 lambda_M $)
+equivalently, $rho$ must lie in the window
+#eqn("", $ k_I / (1 + k_F) < rho < min(k_D / (lambda_M + Phi\/2 + k_D^2 \/ (4 k_P)), sqrt(k_P \/ lambda_M)) $)
+The bound of $-dot(V)$ in (38) for the $(dot(x), e)$ block:
+#eqn("38", $ Q_38 = mat(k_D - rho lambda_M - rho Phi\/2, -rho k_D\/2; -rho k_D\/2, rho k_P) succ 0 $)
+
+*The printed equations against the derivation (#d.derivation.errata errata)*
+#table(
+  columns: (auto, auto, 1fr, 1fr, 1.3fr, 1fr),
+  ..th([eq.], [verdict], [printed], [derived], [note], [assumption]),
+  ..d.derivation.equations.map(e => (
+    [(#e.eq)],
+    if e.agrees { e.verdict } else { text(fill: rgb("#a31515"), weight: "bold", e.verdict) },
+    raw(e.printed), raw(e.derived), e.note, e.assumption,
+  )).flatten(),
+)
+
+= Gains, ρ window and margins
+Gains #d.design.origin; certified: *#d.design.certified*.
+#table(
+  columns: 6,
+  ..th([gain], [value], [unit], [min], [max], [at a limit]),
+  ..d.design.gains.map(g => (sym(g.symbol), g.value, g.unit, g.min, g.max, g.active)).flatten(),
+)
+#kv((
+  (label: [$rho$ window (1/s)], value: d.design.rho_interval),
+  (label: [$rho$ used by the certificate (1/s)], value: d.design.rho),
+))
+#table(
+  columns: 4,
+  ..th([condition], [holds], [slack (lhs − rhs)], [relative slack]),
+  ..d.design.conditions.map(c => ([(#c.eq)], c.holds, c.slack, c.relative)).flatten(),
+)
+#kv(d.design.margins.map(m => (label: m.name, value: m.value)))
+*Objective.* #d.design.objective
+
+*Active limits:* #d.design.active_limits. *Solver:* #d.design.solver.
+
+= Certificate
+$rho$ = #d.certificate.rho 1/s. Each matrix below is evaluated at the worst-case inertia and
+stiffness and its eigenvalues are computed with `numpy.linalg.eigvalsh`; a matrix counts as
+positive definite when its smallest eigenvalue exceeds #d.certificate.rtol times its largest
+magnitude. Verified: *#d.certificate.verified*.
+#table(
+  columns: (auto, 1.4fr, 2fr, auto, auto),
+  ..th([matrix], [what it is], [eigenvalues], [smallest], [positive definite]),
+  ..d.certificate.blocks.map(b => (raw(b.name), b.description, b.eigenvalues, b.min, b.positive)).flatten(),
+)
+
+= Simulations
+The arm with the designed gains, contact force from the unilateral plane (8). The paper's law
+(16) is compared with the full-compensation parallel law (9)+(11).
+#{
+  let t = d.simulations.table
+  table(
+    columns: 3 + t.header.len(),
+    ..th([scenario], [controller], [converged]),
+    ..t.header.map(h => strong(if h.unit == "" [#h.name] else [#h.name (#h.unit)])),
+    ..t.rows.map(r => (r.scenario, r.controller, r.converged, ..r.cells)).flatten(),
+  )
+}
+#for f in d.figures.filter(f => f.id != "region") [
+  #figure(box(width: 88%, fig(f.id)), caption: f.caption)
+]
+*Campaign*
+
+#if d.simulations.campaign != none [
+  #let k = d.simulations.campaign
+  #k.runs runs over sampled uncertainty (#k.sampled); #k.successes succeeded (#k.success_rate) in #k.seconds s. Success: #k.criteria.
+  #table(
+    columns: 3,
+    ..th([worst over the campaign], [value], [unit]),
+    ..k.worst.map(m => (m.name, m.value, m.unit)).flatten(),
+  )
+] else [No campaign was run.]
+
+= Certified region
+#if d.region != none [
+  #figure(
+    box(width: 80%, fig("region")),
+    caption: [Gains $(k_P, k_D)$ certified by (41)–(43) for some $rho$, at $k_F$ = #d.region.kf and $k_I$ = #d.region.ki (grid #d.region.points), with the problem's limits (dashed) and the chosen gains (star: $k_P$ = #d.region.kp, $k_D$ = #d.region.kd).],
+  )
+] else [The region was not computed.]
+
+= Versions and reproduction
+Reproduce this report with:
+#block(fill: luma(245), inset: 6pt, width: 100%, raw(d.command, block: true))
+#grid(
+  columns: (1fr, 1fr), gutter: 12pt,
+  table(columns: 2, ..th([package], [version]), ..d.versions.map(v => (v.name, v.version)).flatten()),
+  table(
+    columns: 2, ..th([stage], [wall time (s)]),
+    ..d.timings.map(t => (t.stage, t.seconds)).flatten(),
+    strong[total], d.total_seconds,
+  ),
+)
+#if d.notes.len() > 0 [
+  *Notes*
+  #for n in d.notes [- #n]
+]
+
+#text(8.5pt, fill: luma(80))[S. Chiaverini and B. Siciliano, _On the stability of a force/position control scheme for robot manipulators_, Università degli Studi di Napoli Federico II. Equation numbers refer to that paper.]
