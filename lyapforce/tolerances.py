@@ -59,6 +59,27 @@ SAMPLED_SPECTRAL_RTOL = 1e-9
 #: Relative width at which the bisection for the largest sample period T stops.
 SAMPLED_BISECTION_RTOL = 1e-4
 
+# --- simulate (closed-loop runs) ---------------------------------------------------------
+#: Relative band around f_dn within which the normal force counts as settled.
+SETTLING_FORCE_RTOL = 2e-2
+
+#: Absolute floor of the settling band, N (used when f_dn is small or zero).
+SETTLING_FORCE_ATOL = 1e-2
+
+#: Penetration (m) down to which a sample still counts as "in contact" for the V(t) check
+#: (a run that starts touching the undeformed plane has penetration exactly 0).
+CONTACT_DEPTH_ATOL = 1e-9
+
+#: Largest increase of V between consecutive samples, relative to V(0), still accepted as
+#: "V non-increasing" (integration error of a continuous-time RK4 run).
+V_INCREASE_RTOL = 1e-6
+
+#: A run is stopped as diverged when the operational point leaves this ball around x_inf, m.
+DIVERGENCE_DISTANCE = 0.5
+
+#: ... or when the operational point moves faster than this, m/s.
+DIVERGENCE_SPEED = 10.0
+
 # --- robots (lyapforce.robots) -------------------------------------------------------------
 #: Position residual (m) at which the inverse kinematics counts as converged.
 IK_POSITION_ATOL = 1e-11

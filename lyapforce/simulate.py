@@ -1,0 +1,1137 @@
+"""Closed-loop simulation of an arm pressing on an elastic plane; results as data.
+
+The plant is the arm in joint space, eq. (1) with the contact force of eqs. (6)-(8)
+on the right-hand side,
+
+.. math::
+
+    B_Q(q)\\ddot q + C_Q(q, \\dot q)\\dot q + g_Q(q) = \\tau - J^T(q) f, \\qquad
+    f = k \\max(0, n^T(x - x_0))\\, n ,
+
+with ``f`` the force the arm exerts on the environment (unilateral: the plane only
+pushes while pressed). Two controllers act through ``tau = J^T u``, eq. (3d):
+
+* ``"paper"`` -- the law (16), PD on position + gravity compensation + force
+  feed-forward + PI on force:
+  ``u = -k_D xdot + k_P (x_d - x) + g(x) + f_d + k_F (f_d - f) + k_I int(f_d - f)``.
+  Because ``J^T g(x) = g_Q(q)`` (3c), ``tau = J^T (u - g) + g_Q``.
+* ``"full"`` -- full dynamic compensation (9) with the new input (11):
+  ``u = B M_d^{-1} u~ + C xdot + g + f`` with ``M_d = m_d I``. In joint space this is
+  computed torque, ``tau = B_Q J^{-1}(u~/m_d - Jdot qdot) + C_Q qdot + g_Q + J^T f``,
+  which gives ``M_d xddot = u~`` (10).
+
+Both run as digital controllers at a sample period ``T`` with zero-order hold (the
+plant is integrated sample by sample with fixed-step RK4 or semi-implicit Euler), or
+in continuous time (``T = 0``; the force integral is then a state of the ODE).
+
+Each run returns a :class:`SimulationResult` holding the trajectories and
+:class:`SimulationMetrics`, including the proof's Lyapunov function ``V(t)`` of eqs.
+(29)-(30) evaluated along the run. A run that diverges (non-finite state, runaway) is
+stopped at once and reported, with the reason and the time.
+
+Imports flow one way: this module uses :mod:`lyapforce.spec`, :mod:`lyapforce.robots`
+and (for choosing gains) :mod:`lyapforce.conditions`, :mod:`lyapforce.synthesis` and
+:mod:`lyapforce.bounds`; nothing here plots.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from . import tolerances as tol
+from .errors import LyapforceError, SimulationError, SpecError
+from .spec import Gains, PlantBounds, Problem, to_dict
+
+__all__ = [
+    "CONTROLLERS",
+    "SCENARIOS",
+    "INTEGRATORS",
+    "RobotLike",
+    "SensorModel",
+    "SimulationMetrics",
+    "SimulationResult",
+    "SimulationSummary",
+    "GainChoice",
+    "equilibrium",
+    "tangent_basis",
+    "lyapunov_values",
+    "choose_gains",
+    "simulate",
+]
+
+#: Controllers: the paper's law (16) and full compensation (9)+(11).
+CONTROLLERS = ("paper", "full")
+#: Scenarios, see :func:`simulate`.
+SCENARIOS = ("contact", "unplanned", "setpoint")
+#: Fixed-step integrators of the plant.
+INTEGRATORS = ("rk4", "semi-implicit")
+
+#: Integration step of continuous-time runs (``sample_period = 0``) when none is given, s.
+DEFAULT_CONTINUOUS_STEP = 5.0e-4
+
+Array = np.ndarray
+
+
+class RobotLike(Protocol):
+    """What the simulator needs from an arm model (:class:`lyapforce.robots.Robot`)."""
+
+    name: str
+
+    def fk(self, q: Array) -> Array:  # pragma: no cover - protocol
+        """Operational point position, m."""
+
+    def jacobian(self, q: Array) -> Array:  # pragma: no cover - protocol
+        """Translational Jacobian (3, 3)."""
+
+    def jacobian_dot(self, q: Array, qd: Array) -> Array:  # pragma: no cover - protocol
+        """Time derivative of the Jacobian."""
+
+    def mass_matrix(self, q: Array) -> Array:  # pragma: no cover - protocol
+        """Joint-space inertia B_Q."""
+
+    def coriolis_matrix(self, q: Array, qd: Array) -> Array:  # pragma: no cover - protocol
+        """Joint-space Coriolis matrix C_Q."""
+
+    def gravity(self, q: Array) -> Array:  # pragma: no cover - protocol
+        """Joint-space gravity g_Q."""
+
+    def forward_dynamics(self, q: Array, qd: Array, tau: Array) -> Array:  # pragma: no cover
+        """Joint accelerations."""
+
+    def ik(self, x: Array, *, branch: str = ..., q_guess: Array | None = None) -> Array:  # pragma: no cover
+        """Inverse kinematics."""
+
+
+# --------------------------------------------------------------------------- data
+@dataclass(frozen=True)
+class SensorModel:
+    """Force-sensor model of a digital run.
+
+    Parameters
+    ----------
+    noise_std : float
+        Standard deviation of white Gaussian noise added to each component of the
+        measured force, N. 0 disables noise.
+    filter_time_constant : float
+        Time constant of a first-order low-pass filter on the measurement, s
+        (discretised exactly for piecewise-constant input: ``a = 1 - exp(-T/tau_f)``).
+        0 disables the filter.
+    seed : int
+        Seed of the noise generator (runs are reproducible).
+    """
+
+    noise_std: float = 0.0
+    filter_time_constant: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("noise_std", "filter_time_constant"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise SpecError(f"sensor.{name}", f"must be a finite number >= 0, got {v!r}.")
+
+    @property
+    def active(self) -> bool:
+        """Whether the sensor differs from an ideal one."""
+        return self.noise_std > 0 or self.filter_time_constant > 0
+
+
+@dataclass(frozen=True)
+class SimulationMetrics:
+    """Scalar outcomes of one run (all in SI units).
+
+    Attributes
+    ----------
+    final_force_error : float
+        ``|n^T f(t_end) - f_dn|``, N (true contact force, not the measurement).
+    final_force_rel_error : float or None
+        The same divided by ``f_dn``; None when ``f_dn = 0``.
+    final_tangential_error : float
+        ``||(I - n n^T)(x_d - x(t_end))||``, m: should go to 0 (x_d is reachable
+        along the plane).
+    distance_to_equilibrium : float
+        ``||x(t_end) - x_inf||`` with ``x_inf`` from eq. (12), m.
+    force_overshoot : float
+        ``max(0, max_t n^T f - f_dn)`` after the last set-point change, N.
+    settling_time : float or None
+        Time after the last set-point change from which the normal force stays within
+        ``max(SETTLING_FORCE_RTOL * f_dn, SETTLING_FORCE_ATOL)`` of ``f_dn``, s; None if
+        it never settles within the run.
+    contact_losses : int
+        Transitions from contact (penetration > 0) to free space: bounces.
+    max_penetration : float
+        Largest ``n^T (x - x0)``, m.
+    in_contact_at_end : bool
+        Whether the run ends pressing on the plane.
+    v_nonincreasing : bool or None
+        Whether V(t) never grew by more than ``V_INCREASE_RTOL * max|V|`` between
+        consecutive samples after the last set-point change (a set-point change moves
+        x_inf, so V jumps). Only evaluated where the proof applies: continuous-time run,
+        the paper's controller, a certificate ρ, and contact throughout (penetration >=
+        ``-CONTACT_DEPTH_ATOL`` at every sample). None otherwise.
+    v_max_increase : float or None
+        Largest increase of V between consecutive samples after the last set-point
+        change, divided by ``max|V|`` there, for any run where V was computed.
+    diverged : bool
+        Whether the run was stopped because it diverged.
+    divergence_reason : str or None
+        Why ("non-finite state", "left the ... ball around x_inf", "end-effector speed ...").
+    divergence_time : float or None
+        When, s.
+    converged : bool
+        Not diverged, ``|f_n - f_dn| <= FINAL_FORCE_RTOL * max(f_dn, 1 N)`` and
+        ``||x - x_inf|| <= FINAL_POSITION_ATOL`` at the end of the run.
+    """
+
+    final_force_error: float
+    final_force_rel_error: float | None
+    final_tangential_error: float
+    distance_to_equilibrium: float
+    force_overshoot: float
+    settling_time: float | None
+    contact_losses: int
+    max_penetration: float
+    in_contact_at_end: bool
+    v_nonincreasing: bool | None
+    v_max_increase: float | None
+    diverged: bool
+    divergence_reason: str | None
+    divergence_time: float | None
+    converged: bool
+
+
+@dataclass(frozen=True)
+class SimulationSummary:
+    """Everything of a run but the trajectories (what ``lyapforce simulate --json`` prints).
+
+    Attributes
+    ----------
+    scenario, controller, robot : str
+        What was run.
+    gains : Gains
+        The gains used.
+    rho : float or None
+        The certificate's ρ used for V(t), 1/s.
+    stiffness : float
+        k of the run, N/m.
+    normal, point : list of float
+        The plane of the run.
+    x_d : list of float
+        Final position set point, m.
+    f_d : list of float
+        Force set point, N.
+    x_inf, f_inf : list of float
+        Predicted equilibrium, eqs. (12)-(13).
+    x_final, f_final : list of float
+        Position and contact force at the end of the run.
+    duration : float
+        Simulated time actually covered (shorter than asked when the run diverged), s.
+    sample_period : float
+        Controller period T, s (0: continuous time).
+    step : float
+        Integration step, s.
+    integrator : str
+        ``"rk4"`` or ``"semi-implicit"``.
+    wall_time : float
+        Wall-clock time of the integration loop, s.
+    metrics : SimulationMetrics
+        Outcomes.
+    """
+
+    scenario: str
+    controller: str
+    robot: str
+    gains: Gains
+    rho: float | None
+    stiffness: float
+    normal: list[float]
+    point: list[float]
+    x_d: list[float]
+    f_d: list[float]
+    x_inf: list[float]
+    f_inf: list[float]
+    x_final: list[float]
+    f_final: list[float]
+    duration: float
+    sample_period: float
+    step: float
+    integrator: str
+    wall_time: float
+    metrics: SimulationMetrics
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Trajectories and metrics of one closed-loop run.
+
+    Arrays have one row per recorded sample (control samples of a digital run,
+    integration steps of a continuous one). Compare results by their fields, not
+    with ``==`` (they hold arrays).
+
+    Attributes
+    ----------
+    t : (N,) array
+        Time, s.
+    q, qd : (N, 3) arrays
+        Joint positions and velocities.
+    x, xdot : (N, 3) arrays
+        Operational point position (m) and velocity (m/s).
+    f : (N, 3) array
+        True contact force on the environment, N.
+    f_measured : (N, 3) array
+        Force used by the controller (noise and filter applied), N.
+    u : (N, 3) array
+        Operational-space command ``u = J^{-T} tau``, eq. (3d), N (held over the next
+        sample in a digital run).
+    tau : (N, 3) array
+        Joint torques, N m.
+    force_integral : (N, 3) array
+        ``int_0^t (f_d - f) dt`` as the controller holds it, N s.
+    x_d : (N, 3) array
+        Position set point in force at each sample, m.
+    V : (N,) array or None
+        Lyapunov function (29)-(30) with ``B = B(x)``, ``e = x_inf - x`` and ``s_n`` of
+        eq. (22); None when no ρ was given. It is the proof's function only while in
+        contact.
+    x_inf, f_inf : (3,) arrays
+        Predicted equilibrium, eqs. (12)-(13), for the final set point.
+    summary : SimulationSummary
+        Settings and metrics.
+    """
+
+    t: Array
+    q: Array
+    qd: Array
+    x: Array
+    xdot: Array
+    f: Array
+    f_measured: Array
+    u: Array
+    tau: Array
+    force_integral: Array
+    x_d: Array
+    V: Array | None
+    x_inf: Array
+    f_inf: Array
+    summary: SimulationSummary
+
+    @property
+    def metrics(self) -> SimulationMetrics:
+        """The run's :class:`SimulationMetrics`."""
+        return self.summary.metrics
+
+    def to_dict(self, *, arrays: bool = False) -> dict[str, Any]:
+        """JSON-ready form: the summary, and the trajectories when ``arrays`` is true.
+
+        Parameters
+        ----------
+        arrays : bool
+            Include the trajectories (large).
+        """
+        out = to_dict(self.summary)
+        if arrays:
+            for name in ("t", "q", "qd", "x", "xdot", "f", "f_measured", "u", "tau",
+                         "force_integral", "x_d", "V"):
+                out[name] = to_dict(getattr(self, name))
+        return out
+
+
+@dataclass(frozen=True)
+class GainChoice:
+    """The gains a run uses, their certificate ρ and where they came from.
+
+    Attributes
+    ----------
+    gains : Gains
+        The gains.
+    rho : float or None
+        ρ of the certificate (from ``conditions.check`` or ``synthesis.tune``), 1/s;
+        None when the gains are not certified.
+    certified : bool
+        Whether the numeric certificate holds for these gains and plant bounds.
+    source : str
+        ``"given"`` (CLI flags / argument), ``"problem"`` ([gains] table) or ``"tuned"``.
+    bounds : PlantBounds or None
+        The plant bounds the certificate was checked against.
+    note : str
+        Extra information (e.g. why the gains are not certified).
+    """
+
+    gains: Gains
+    rho: float | None
+    certified: bool
+    source: str
+    bounds: PlantBounds | None = None
+    note: str = ""
+
+
+# --------------------------------------------------------------------------- geometry
+def tangent_basis(n: Array) -> tuple[Array, Array]:
+    """Unit vectors ``(p1, p2)`` tangent to the plane with normal ``n``, eq. (7).
+
+    ``p1`` is the projection of the base axis least aligned with ``n`` (x first, then
+    y, then z), so ``R = (p1 p2 n)`` is a right-handed rotation.
+
+    Parameters
+    ----------
+    n : (3,) array
+        Unit normal of the plane.
+    """
+    n = np.asarray(n, dtype=float)
+    n = n / np.linalg.norm(n)
+    axis = np.eye(3)[int(np.argmin(np.abs(n)))]
+    p1 = axis - (axis @ n) * n
+    p1 /= np.linalg.norm(p1)
+    p2 = np.cross(n, p1)
+    return p1, p2
+
+
+def equilibrium(
+    n: Array, x0: Array, k: float, x_d: Array, f_dn: float
+) -> tuple[Array, Array]:
+    """Equilibrium of the closed loop, eqs. (12)-(14).
+
+    .. math::
+
+        x_\\infty = K^- (f_d + K x_0) + (I - K^- K) x_d
+                 = n f_{dn}/k + n n^T x_0 + (I - n n^T) x_d, \\qquad f_\\infty = f_d .
+
+    Parameters
+    ----------
+    n : (3,) array
+        Unit normal of the plane (into the environment).
+    x0 : (3,) array
+        A point of the undeformed plane, m.
+    k : float
+        Stiffness, N/m.
+    x_d : (3,) array
+        Position set point, m.
+    f_dn : float
+        Desired normal force, N (``f_d = f_dn n``).
+
+    Returns
+    -------
+    x_inf, f_inf : (3,) arrays
+    """
+    n = np.asarray(n, dtype=float)
+    x0 = np.asarray(x0, dtype=float)
+    x_d = np.asarray(x_d, dtype=float)
+    nn = np.outer(n, n)
+    x_inf = n * (f_dn / k) + nn @ x0 + (np.eye(3) - nn) @ x_d
+    return x_inf, f_dn * n
+
+
+def lyapunov_values(
+    B: Array,
+    xdot: Array,
+    x: Array,
+    force_integral: Array,
+    *,
+    gains: Gains,
+    rho: float,
+    k: float,
+    n: Array,
+    x0: Array,
+    x_d: Array,
+    f_dn: float,
+) -> Array:
+    """The Lyapunov function (29)-(30) along a trajectory.
+
+    ``V = 1/2 z^T P z`` with ``z = (xdot, e, s_n)``, ``e = x_inf - x`` (17) and
+
+    .. math::
+
+        s_n = \\frac{1}{k} n^T \\int_0^t \\Delta f\\, d\\tau
+              - \\frac{k_P}{k_I k^2}\\left(f_{dn} + k n^T (x_0 - x_d)\\right)
+
+    from eqs. (19) and (22). Expanded as in (39):
+    ``V = 1/2 xdot^T B xdot - ρ xdot^T B e + 1/2 e^T (k_P I + k'_F k n n^T) e
+    + k_I k s_n n^T e + 1/2 ρ k_I k s_n^2``.
+
+    Parameters
+    ----------
+    B : (N, 3, 3) array
+        Operational-space inertia along the run, kg.
+    xdot, x : (N, 3) arrays
+        Velocity (m/s) and position (m).
+    force_integral : (N, 3) array
+        ``int (f_d - f) dt``, N s.
+    gains : Gains
+        The controller's gains.
+    rho : float
+        ρ of the certificate, 1/s.
+    k : float
+        Stiffness, N/m.
+    n, x0 : (3,) arrays
+        The plane.
+    x_d : (N, 3) or (3,) array
+        Position set point, m (per sample, when it changes during the run).
+    f_dn : float
+        Desired normal force, N.
+
+    Returns
+    -------
+    (N,) array
+        V, J.
+    """
+    n = np.asarray(n, dtype=float)
+    x_d = np.broadcast_to(np.asarray(x_d, dtype=float), x.shape)
+    nn = np.outer(n, n)
+    x_inf = n * (f_dn / k) + x_d @ (np.eye(3) - nn) + nn @ np.asarray(x0, dtype=float)
+    e = x_inf - x
+    s_n = force_integral @ n / k - gains.kp / (gains.ki * k * k) * (
+        f_dn + k * ((np.asarray(x0) - x_d) @ n)
+    )
+    Bxd = np.einsum("nij,nj->ni", B, xdot)
+    en = e @ n
+    kfp = 1.0 + gains.kf
+    return (
+        0.5 * np.einsum("ni,ni->n", xdot, Bxd)
+        - rho * np.einsum("ni,ni->n", Bxd, e)
+        + 0.5 * (gains.kp * np.einsum("ni,ni->n", e, e) + kfp * k * en * en)
+        + gains.ki * k * s_n * en
+        + 0.5 * rho * gains.ki * k * s_n * s_n
+    )
+
+
+# --------------------------------------------------------------------------- gains
+def choose_gains(
+    problem: Problem,
+    gains: Gains | None = None,
+    *,
+    bounds: PlantBounds | None = None,
+    show_progress: bool | None = None,
+) -> GainChoice:
+    """Pick the gains of a run and the certificate's ρ.
+
+    Precedence: ``gains`` (e.g. CLI flags) > ``problem.gains`` > gains tuned for the
+    problem with :func:`lyapforce.synthesis.tune`. Given gains are checked with
+    :func:`lyapforce.conditions.check` against the plant bounds over
+    ``[k_min, k_max]``; ρ is the certificate's.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (plant bounds, limits, design, stiffness range).
+    gains : Gains, optional
+        Gains to use instead of the problem's.
+    bounds : PlantBounds, optional
+        Plant bounds; default ``problem.bounds`` or those computed by
+        :func:`lyapforce.bounds.plant_bounds_for`.
+    show_progress : bool, optional
+        Progress bar of the bounds computation.
+
+    Returns
+    -------
+    GainChoice
+    """
+    if bounds is None:
+        if problem.bounds is not None:
+            bounds = problem.bounds
+        else:
+            from .bounds import plant_bounds_for
+
+            bounds = plant_bounds_for(problem, show_progress=show_progress).to_plant_bounds()
+    env = problem.environment
+    stiffness = (env.stiffness_min, env.stiffness_max)
+    source = "given" if gains is not None else ("problem" if problem.gains is not None else "tuned")
+    chosen = gains if gains is not None else problem.gains
+    if chosen is None:
+        from .synthesis import tune
+
+        res = tune(bounds, problem.limits, stiffness=stiffness, design=problem.design)
+        rho = getattr(res, "rho", None)
+        return GainChoice(res.gains, None if rho is None else float(rho), bool(getattr(res, "certified", True)),
+                          source, bounds, "tuned by lyapforce.synthesis.tune")
+    from .conditions import check
+
+    chk = check(chosen, bounds, rho=problem.design.rho, stiffness=stiffness)
+    rho = chk.rho if chk.certified else None
+    note = "" if chk.certified else "not certified for the plant bounds: V(t) is not the proof's function"
+    return GainChoice(chosen, None if rho is None else float(rho), bool(chk.certified), source, bounds, note)
+
+
+# --------------------------------------------------------------------------- setup
+@dataclass(frozen=True)
+class _Setup:
+    q0: Array
+    qd0: Array
+    integral0: Array
+    x_d0: Array
+    x_d1: Array
+    t_switch: float
+
+
+def _initial_conditions(
+    robot: RobotLike,
+    problem: Problem,
+    scenario: str,
+    gains: Gains,
+    *,
+    k: float,
+    n: Array,
+    x0: Array,
+    f_dn: float,
+    tangential_offset: float,
+    setpoint_step: float,
+    duration: float,
+    branch: str,
+    q_guess: Array | None,
+) -> _Setup:
+    x_d = np.array(problem.task.position, dtype=float)
+    p1, _ = tangent_basis(n)
+    nn = np.outer(n, n)
+    on_plane = nn @ x0 + (np.eye(3) - nn) @ x_d  # projection of x_d on the plane
+    zero = np.zeros(3)
+    if scenario == "contact":
+        # At rest on the undeformed plane (zero force), off x_d along the plane.
+        x_start, integral0, x_d1, t_switch = on_plane + tangential_offset * p1, zero, x_d, 0.0
+    elif scenario == "unplanned":
+        # In free space, start_offset off the plane along -n; x_d lies behind the plane.
+        x_start = on_plane - problem.simulation.start_offset * n + tangential_offset * p1
+        integral0, x_d1, t_switch = zero, x_d, 0.0
+    elif scenario == "setpoint":
+        # At the exact equilibrium (12) with the integral at its equilibrium value, then
+        # x_d steps along the plane at a third of the run.
+        x_start, _ = equilibrium(n, x0, k, x_d, f_dn)
+        integral0 = n * (gains.kp / (gains.ki * k) * (f_dn + k * n @ (x0 - x_d)))
+        x_d1, t_switch = x_d + setpoint_step * p1, duration / 3.0
+    else:  # pragma: no cover - validated by the caller
+        raise SpecError("scenario", f"unknown scenario {scenario!r}.")
+    try:
+        q0 = np.asarray(robot.ik(x_start, branch=branch, q_guess=q_guess), dtype=float)
+    except LyapforceError as exc:
+        raise SimulationError(
+            f"cannot place the arm at the start of the {scenario!r} scenario, x = {x_start.round(4).tolist()}: "
+            f"{exc}. Move task.position or environment.point inside the workspace."
+        ) from None
+    return _Setup(q0, np.zeros(3), integral0, x_d, x_d1, t_switch)
+
+
+def _robot_for(problem: Problem) -> RobotLike:
+    if problem.robot is None:
+        raise SpecError(
+            "robot",
+            "a simulation needs an arm model: add a [robot] table (name = \"ur5\", or \"point\" "
+            "for the analytic point model) and a [workspace].",
+        )
+    from .robots import load_robot
+
+    return load_robot(problem.robot)
+
+
+# --------------------------------------------------------------------------- simulate
+def simulate(
+    problem: Problem,
+    gains: Gains,
+    *,
+    controller: str = "paper",
+    scenario: str = "contact",
+    rho: float | None = None,
+    robot: RobotLike | None = None,
+    duration: float | None = None,
+    sample_period: float | None = None,
+    step: float | None = None,
+    substeps: int = 1,
+    integrator: str = "rk4",
+    sensor: SensorModel | None = None,
+    desired_mass: float | None = None,
+    tangential_offset: float = 0.01,
+    setpoint_step: float = 0.05,
+    q_guess: Array | None = None,
+    compute_lyapunov: bool = True,
+) -> SimulationResult:
+    """Simulate the arm of ``problem`` under a force/position controller.
+
+    Parameters
+    ----------
+    problem : Problem
+        Robot, plane (``normal``, ``point``, nominal ``stiffness``), task (x_d, f_dn)
+        and simulation settings (duration, sample period, start offset).
+    gains : Gains
+        k_P, k_D, k_F, k_I.
+    controller : {"paper", "full"}
+        The law (16), or full compensation (9)+(11).
+    scenario : {"contact", "unplanned", "setpoint"}
+        ``"contact"``: from rest on the undeformed plane (zero force), ``tangential_offset``
+        m from x_d along the plane; ``"unplanned"``: from rest in free space,
+        ``problem.simulation.start_offset`` m off the plane along -n (x_d lies behind
+        the plane, which the controller does not know); ``"setpoint"``: from the exact
+        equilibrium (12) with the force integral at its equilibrium value, then x_d
+        steps by ``setpoint_step`` m along the plane at a third of the run.
+    rho : float, optional
+        ρ of the gains' certificate, used for V(t). None: V is not computed.
+    robot : RobotLike, optional
+        A loaded arm model (saves loading it again); default ``load_robot(problem.robot)``.
+    duration : float, optional
+        Simulated time, s; default ``problem.simulation.duration``.
+    sample_period : float, optional
+        Controller period T, s, with zero-order hold; 0 for continuous time. Default
+        ``problem.simulation.sample_period``.
+    step : float, optional
+        Integration step of a continuous-time run, s (default
+        :data:`DEFAULT_CONTINUOUS_STEP`). Digital runs integrate ``substeps`` steps per
+        sample.
+    substeps : int
+        Plant integration steps per control sample (digital runs).
+    integrator : {"rk4", "semi-implicit"}
+        Fixed-step classical Runge-Kutta, or semi-implicit (symplectic) Euler.
+    sensor : SensorModel, optional
+        Force-sensor noise and filter (digital runs only).
+    desired_mass : float, optional
+        m_d of the full-compensation law (9), kg. Default: the largest eigenvalue of
+        B(x) at the start (so the compensated arm keeps its heaviest inertia).
+    tangential_offset : float
+        Start offset from x_d along the plane (contact and unplanned scenarios), m.
+    setpoint_step : float
+        Size of the set-point change of the ``"setpoint"`` scenario, m.
+    q_guess : (3,) array, optional
+        Initial guess for the inverse kinematics of the start.
+    compute_lyapunov : bool
+        Evaluate V(t) (needs ``rho``).
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    SpecError
+        For an unknown controller, scenario or integrator, or bad settings.
+    SimulationError
+        If the start configuration cannot be reached.
+    """
+    if controller not in CONTROLLERS:
+        raise SpecError("controller", f"unknown controller {controller!r}; choose one of {', '.join(CONTROLLERS)}.")
+    if scenario not in SCENARIOS:
+        raise SpecError("scenario", f"unknown scenario {scenario!r}; choose one of {', '.join(SCENARIOS)}.")
+    if integrator not in INTEGRATORS:
+        raise SpecError("integrator", f"unknown integrator {integrator!r}; choose one of {', '.join(INTEGRATORS)}.")
+    if rho is not None and not (math.isfinite(rho) and rho > 0):
+        raise SpecError("rho", f"must be a positive number (1/s), got {rho!r}.")
+    sim = problem.simulation
+    duration = sim.duration if duration is None else float(duration)
+    if not (math.isfinite(duration) and duration > 0):
+        raise SpecError("simulation.duration", f"must be > 0 s, got {duration!r}.")
+    T = sim.sample_period if sample_period is None else float(sample_period)
+    if not (math.isfinite(T) and T >= 0):
+        raise SpecError("simulation.sample_period", f"must be >= 0 s (0: continuous time), got {T!r}.")
+    if T > duration:
+        raise SpecError("simulation.sample_period", f"T = {T!r} s exceeds the duration {duration!r} s.")
+    if int(substeps) < 1:
+        raise SpecError("substeps", f"must be >= 1, got {substeps!r}.")
+    sensor = sensor or SensorModel()
+    if T == 0 and sensor.active:
+        raise SpecError("sensor", "noise and filter model a sampled sensor: give a sample period T > 0.")
+    if T > 0:
+        h = T / int(substeps)
+    else:
+        h = DEFAULT_CONTINUOUS_STEP if step is None else float(step)
+        if not (math.isfinite(h) and 0 < h <= duration):
+            raise SpecError("step", f"must be in (0, duration] s, got {step!r}.")
+
+    robot = _robot_for(problem) if robot is None else robot
+    env = problem.environment
+    n, x0, k = env.n, env.x0, float(env.stiffness)
+    f_dn = float(problem.task.force)
+    f_d = f_dn * n
+    branch = problem.workspace.branch if problem.workspace is not None else "elbow_up"
+    setup = _initial_conditions(
+        robot, problem, scenario, gains, k=k, n=n, x0=x0, f_dn=f_dn,
+        tangential_offset=float(tangential_offset), setpoint_step=float(setpoint_step),
+        duration=duration, branch=branch, q_guess=q_guess,
+    )
+    x_inf, f_inf = equilibrium(n, x0, k, setup.x_d1, f_dn)
+    m_d = None
+    if controller == "full":
+        if desired_mass is None:
+            Jq = robot.jacobian(setup.q0)
+            Jinv = np.linalg.inv(Jq)
+            m_d = float(np.linalg.eigvalsh(Jinv.T @ robot.mass_matrix(setup.q0) @ Jinv)[-1])
+        else:
+            m_d = float(desired_mass)
+            if not (math.isfinite(m_d) and m_d > 0):
+                raise SpecError("desired_mass", f"must be > 0 kg, got {desired_mass!r}.")
+
+    law = _make_law(robot, controller, gains, f_d, m_d)
+    t0 = time.perf_counter()
+    if T > 0:
+        rec = _run_digital(
+            robot, law, setup, n=n, x0=x0, k=k, f_d=f_d, x_inf=x_inf, T=T,
+            substeps=int(substeps), duration=duration, integrator=integrator, sensor=sensor,
+        )
+    else:
+        rec = _run_continuous(
+            robot, law, setup, n=n, x0=x0, k=k, f_d=f_d, x_inf=x_inf, h=h,
+            duration=duration, integrator=integrator,
+        )
+    wall = time.perf_counter() - t0
+    return _assemble(
+        robot, problem, rec, gains=gains, rho=rho, controller=controller, scenario=scenario,
+        n=n, x0=x0, k=k, f_dn=f_dn, x_inf=x_inf, f_inf=f_inf, T=T, h=h, integrator=integrator,
+        wall=wall, t_event=setup.t_switch, compute_lyapunov=compute_lyapunov,
+    )
+
+
+# The control law as a function of the sampled measurements. Returns the joint torque.
+Law = Callable[[Array, Array, Array, Array, Array, Array, Array], Array]
+
+
+def _make_law(robot: RobotLike, controller: str, gains: Gains, f_d: Array, m_d: float | None) -> Law:
+    kp, kd, kf, ki = gains.kp, gains.kd, gains.kf, gains.ki
+    gravity = robot.gravity
+    if controller == "paper":
+        ff = (1.0 + kf) * f_d  # f_d + k_F f_d
+
+        def paper(q: Array, qd: Array, x: Array, J: Array, xdot: Array, f: Array, integral: Array,
+                  x_d: Array) -> Array:
+            # (16) without g(x): u - g = -k_D xdot + k_P (x_d - x) + f_d + k_F (f_d - f) + k_I int
+            # tau = J^T (u - g) + g_Q, since J^T g(x) = g_Q(q) by (3c).
+            v = kp * (x_d - x) - kd * xdot + ff - kf * f + ki * integral
+            return J.T @ v + gravity(q)
+
+        return paper
+
+    mass, coriolis, jdot = robot.mass_matrix, robot.coriolis_matrix, robot.jacobian_dot
+    inv_md = 1.0 / float(m_d)  # type: ignore[arg-type]
+
+    def full(q: Array, qd: Array, x: Array, J: Array, xdot: Array, f: Array, integral: Array,
+             x_d: Array) -> Array:
+        # (11): u~ = -k_D xdot + k_P (x_d - x) + k_F (f_d - f) + k_I int (f_d - f)
+        ut = kp * (x_d - x) - kd * xdot + kf * (f_d - f) + ki * integral
+        # (9) in joint space: xddot = u~/m_d  <=>  qddot = J^{-1}(u~/m_d - Jdot qdot),
+        # tau = B_Q qddot + C_Q qdot + g_Q + J^T f.
+        qdd = np.linalg.solve(J, inv_md * ut - jdot(q, qd) @ qd)
+        return mass(q) @ qdd + coriolis(q, qd) @ qd + gravity(q) + J.T @ f
+
+    return full
+
+
+@dataclass
+class _Record:
+    t: list[float] = field(default_factory=list)
+    q: list[Array] = field(default_factory=list)
+    qd: list[Array] = field(default_factory=list)
+    x: list[Array] = field(default_factory=list)
+    J: list[Array] = field(default_factory=list)
+    xdot: list[Array] = field(default_factory=list)
+    f: list[Array] = field(default_factory=list)
+    fm: list[Array] = field(default_factory=list)
+    tau: list[Array] = field(default_factory=list)
+    integral: list[Array] = field(default_factory=list)
+    xd: list[Array] = field(default_factory=list)
+    diverged: str | None = None
+    t_diverged: float | None = None
+
+
+def _divergence(x: Array, xdot: Array, x_inf: Array) -> str | None:
+    ex = x - x_inf
+    d2 = float(ex @ ex)
+    v2 = float(xdot @ xdot)
+    if d2 < tol.DIVERGENCE_DISTANCE**2 and v2 < tol.DIVERGENCE_SPEED**2:
+        return None
+    if not (math.isfinite(d2) and math.isfinite(v2)):
+        return "non-finite state"
+    if d2 >= tol.DIVERGENCE_DISTANCE**2:
+        return f"left the {tol.DIVERGENCE_DISTANCE:g} m ball around x_inf"
+    return f"end-effector speed above {tol.DIVERGENCE_SPEED:g} m/s"
+
+
+def _kinematics(robot: RobotLike) -> Callable[[Array], tuple[Array, Array]]:
+    combined = getattr(robot, "kinematics", None)
+    if callable(combined):
+        return combined  # type: ignore[return-value]
+    from .robots import PinocchioRobot
+
+    if isinstance(robot, PinocchioRobot):
+        # One Pinocchio call gives both: computeFrameJacobian runs the forward kinematics
+        # and updates the frame placement (the inner loop is interpreter-bound).
+        import pinocchio as pin
+
+        model, data, fid = robot.model, robot.data, robot.frame_id
+        frame_jacobian, lwa, oMf = pin.computeFrameJacobian, pin.LOCAL_WORLD_ALIGNED, data.oMf
+
+        def kin_pin(q: Array) -> tuple[Array, Array]:
+            J = frame_jacobian(model, data, q, fid, lwa)[:3]
+            return oMf[fid].translation.copy(), J
+
+        return kin_pin
+    fk, jac = robot.fk, robot.jacobian
+
+    def kin(q: Array) -> tuple[Array, Array]:
+        return fk(q), jac(q)
+
+    return kin
+
+
+def _run_digital(
+    robot: RobotLike, law: Law, setup: _Setup, *, n: Array, x0: Array, k: float, f_d: Array,
+    x_inf: Array, T: float, substeps: int, duration: float, integrator: str, sensor: SensorModel,
+) -> _Record:
+    """Sample-by-sample loop: measure, control, hold tau over T, integrate the plant."""
+    kin = _kinematics(robot)
+    aba = robot.forward_dynamics
+    c0 = float(n @ x0)
+    zero = np.zeros(3)
+    steps = int(round(duration / T))
+    h = T / substeps
+    i_switch = int(math.ceil(setup.t_switch / T - 1e-9)) if setup.t_switch > 0 else 0
+    noise = None
+    if sensor.noise_std > 0:
+        noise = np.random.default_rng(sensor.seed).normal(0.0, sensor.noise_std, size=(steps + 1, 3))
+    alpha = 1.0 - math.exp(-T / sensor.filter_time_constant) if sensor.filter_time_constant > 0 else 1.0
+    rec = _Record()
+    q, qd = setup.q0.copy(), setup.qd0.copy()
+    integral = setup.integral0.copy()
+    f_filt: Array | None = None
+    x_d = setup.x_d0 if i_switch > 0 else setup.x_d1
+    rk4 = integrator == "rk4"
+
+    def accel(q: Array, qd: Array, tau: Array) -> Array:
+        x, J = kin(q)
+        delta = float(n @ x) - c0
+        if delta > 0.0:
+            tau = tau - (k * delta) * (J.T @ n)
+        return aba(q, qd, tau)
+
+    for i in range(steps + 1):
+        t = i * T
+        if i == i_switch:
+            x_d = setup.x_d1
+        x, J = kin(q)
+        xdot = J @ qd
+        delta = float(n @ x) - c0
+        f = (k * delta) * n if delta > 0.0 else zero
+        reason = _divergence(x, xdot, x_inf)
+        if reason is not None:
+            rec.diverged, rec.t_diverged = reason, t
+            break
+        fm = f if noise is None else f + noise[i]
+        if alpha < 1.0:
+            f_filt = fm if f_filt is None else f_filt + alpha * (fm - f_filt)
+            fm = f_filt
+        tau = law(q, qd, x, J, xdot, fm, integral, x_d)
+        rec.t.append(t)
+        rec.q.append(q)
+        rec.qd.append(qd)
+        rec.x.append(x)
+        rec.J.append(J)
+        rec.xdot.append(xdot)
+        rec.f.append(f)
+        rec.fm.append(fm)
+        rec.tau.append(tau)
+        rec.integral.append(integral)
+        rec.xd.append(x_d)
+        if i == steps:
+            break
+        # Digital integral of the force error (rectangle rule, held with the sample).
+        integral = integral + T * (f_d - fm)
+        # Plant over one period with tau held (zero-order hold).
+        for s in range(substeps):
+            if rk4:
+                if s == 0:  # first stage at the sample: reuse the measured kinematics
+                    a1 = aba(q, qd, tau - (J.T @ f) if delta > 0.0 else tau)
+                else:
+                    a1 = accel(q, qd, tau)
+                v1 = qd
+                v2 = qd + (0.5 * h) * a1
+                a2 = accel(q + (0.5 * h) * v1, v2, tau)
+                v3 = qd + (0.5 * h) * a2
+                a3 = accel(q + (0.5 * h) * v2, v3, tau)
+                v4 = qd + h * a3
+                a4 = accel(q + h * v3, v4, tau)
+                q = q + (h / 6.0) * (v1 + 2.0 * (v2 + v3) + v4)
+                qd = qd + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
+            else:
+                if s == 0:
+                    a1 = aba(q, qd, tau - (J.T @ f) if delta > 0.0 else tau)
+                else:
+                    a1 = accel(q, qd, tau)
+                qd = qd + h * a1
+                q = q + h * qd
+    return rec
+
+
+def _run_continuous(
+    robot: RobotLike, law: Law, setup: _Setup, *, n: Array, x0: Array, k: float, f_d: Array,
+    x_inf: Array, h: float, duration: float, integrator: str,
+) -> _Record:
+    """Continuous-time controller: the force integral is a state; the law acts at every stage."""
+    kin = _kinematics(robot)
+    aba = robot.forward_dynamics
+    c0 = float(n @ x0)
+    zero = np.zeros(3)
+    steps = int(round(duration / h))
+    rec = _Record()
+    q, qd, integral = setup.q0.copy(), setup.qd0.copy(), setup.integral0.copy()
+    rk4 = integrator == "rk4"
+
+    def deriv(q: Array, qd: Array, integral: Array, x_d: Array) -> tuple[Array, Array]:
+        x, J = kin(q)
+        delta = float(n @ x) - c0
+        f = (k * delta) * n if delta > 0.0 else zero
+        tau = law(q, qd, x, J, J @ qd, f, integral, x_d)
+        return aba(q, qd, tau - J.T @ f), f_d - f
+
+    for i in range(steps + 1):
+        t = i * h
+        x_d = setup.x_d1 if t >= setup.t_switch - 1e-12 else setup.x_d0
+        x, J = kin(q)
+        xdot = J @ qd
+        delta = float(n @ x) - c0
+        f = (k * delta) * n if delta > 0.0 else zero
+        reason = _divergence(x, xdot, x_inf)
+        if reason is not None:
+            rec.diverged, rec.t_diverged = reason, t
+            break
+        tau = law(q, qd, x, J, xdot, f, integral, x_d)
+        rec.t.append(t)
+        rec.q.append(q)
+        rec.qd.append(qd)
+        rec.x.append(x)
+        rec.J.append(J)
+        rec.xdot.append(xdot)
+        rec.f.append(f)
+        rec.fm.append(f)
+        rec.tau.append(tau)
+        rec.integral.append(integral)
+        rec.xd.append(x_d)
+        if i == steps:
+            break
+        a1, i1 = aba(q, qd, tau - J.T @ f), f_d - f
+        if rk4:
+            v1 = qd
+            v2 = qd + (0.5 * h) * a1
+            a2, i2 = deriv(q + (0.5 * h) * v1, v2, integral + (0.5 * h) * i1, x_d)
+            v3 = qd + (0.5 * h) * a2
+            a3, i3 = deriv(q + (0.5 * h) * v2, v3, integral + (0.5 * h) * i2, x_d)
+            v4 = qd + h * a3
+            a4, i4 = deriv(q + h * v3, v4, integral + h * i3, x_d)
+            q = q + (h / 6.0) * (v1 + 2.0 * (v2 + v3) + v4)
+            qd = qd + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
+            integral = integral + (h / 6.0) * (i1 + 2.0 * (i2 + i3) + i4)
+        else:
+            qd = qd + h * a1
+            q = q + h * qd
+            integral = integral + h * i1
+    return rec
+
+
+def _operational_inertia(robot: RobotLike, q: Array, J: Array) -> Array:
+    """B = J^{-T} B_Q J^{-1}, eq. (3a), for a stack of configurations."""
+    M = np.stack([robot.mass_matrix(qi) for qi in q])
+    Jinv = np.linalg.inv(J)
+    B = np.einsum("nji,njk,nkl->nil", Jinv, M, Jinv)
+    return 0.5 * (B + np.swapaxes(B, 1, 2))
+
+
+def _assemble(
+    robot: RobotLike, problem: Problem, rec: _Record, *, gains: Gains, rho: float | None,
+    controller: str, scenario: str, n: Array, x0: Array, k: float, f_dn: float, x_inf: Array,
+    f_inf: Array, T: float, h: float, integrator: str, wall: float, t_event: float,
+    compute_lyapunov: bool,
+) -> SimulationResult:
+    if not rec.t:
+        raise SimulationError(
+            f"the run diverged at its first sample ({rec.diverged}); check the start configuration."
+        )
+    t = np.asarray(rec.t)
+    q, qd = np.array(rec.q), np.array(rec.qd)
+    x, xdot, J = np.array(rec.x), np.array(rec.xdot), np.array(rec.J)
+    f, fm, tau = np.array(rec.f), np.array(rec.fm), np.array(rec.tau)
+    integral, x_d = np.array(rec.integral), np.array(rec.xd)
+    u = np.linalg.solve(np.swapaxes(J, 1, 2), tau[..., None])[..., 0]  # u = J^{-T} tau (3d)
+
+    V = None
+    if compute_lyapunov and rho is not None:
+        B = _operational_inertia(robot, q, J)
+        V = lyapunov_values(B, xdot, x, integral, gains=gains, rho=rho, k=k, n=n, x0=x0,
+                            x_d=x_d, f_dn=f_dn)
+
+    delta = x @ n - float(n @ x0)
+    fn = f @ n
+    in_contact = delta > 0.0
+    after = t >= t_event - 1e-12
+    err = np.abs(fn - f_dn)
+    band = max(tol.SETTLING_FORCE_RTOL * f_dn, tol.SETTLING_FORCE_ATOL)
+    outside = np.nonzero(after & (err > band))[0]
+    if rec.diverged is not None:
+        settling = None
+    elif outside.size == 0:
+        settling = 0.0
+    elif outside[-1] == len(t) - 1:
+        settling = None
+    else:
+        settling = float(t[outside[-1] + 1] - t_event)
+    nn = np.outer(n, n)
+    tangential = float(np.linalg.norm((np.eye(3) - nn) @ (x_d[-1] - x[-1])))
+    dist = float(np.linalg.norm(x[-1] - x_inf))
+    ferr = float(err[-1])
+    v_nonincreasing = v_max_increase = None
+    Va = None if V is None else V[after]  # after a set-point change x_inf jumps, so V does
+    if Va is not None and Va.size > 1:
+        scale = max(float(np.max(np.abs(Va))), np.finfo(float).tiny)
+        v_max_increase = float(max(np.max(np.diff(Va)), 0.0) / scale)
+        proof_applies = (
+            T == 0 and controller == "paper" and rec.diverged is None
+            and bool(np.all(delta[after] >= -tol.CONTACT_DEPTH_ATOL))
+        )
+        if proof_applies:
+            v_nonincreasing = v_max_increase <= tol.V_INCREASE_RTOL
+    diverged = rec.diverged is not None
+    converged = (
+        not diverged
+        and ferr <= tol.FINAL_FORCE_RTOL * max(f_dn, 1.0)
+        and dist <= tol.FINAL_POSITION_ATOL
+    )
+    metrics = SimulationMetrics(
+        final_force_error=ferr,
+        final_force_rel_error=(ferr / f_dn) if f_dn > 0 else None,
+        final_tangential_error=tangential,
+        distance_to_equilibrium=dist,
+        force_overshoot=float(max(0.0, np.max(fn[after]) - f_dn)) if after.any() else 0.0,
+        settling_time=settling,
+        contact_losses=int(np.count_nonzero(in_contact[:-1] & ~in_contact[1:])),
+        max_penetration=float(max(0.0, np.max(delta))),
+        in_contact_at_end=bool(in_contact[-1]),
+        v_nonincreasing=v_nonincreasing,
+        v_max_increase=v_max_increase,
+        diverged=diverged,
+        divergence_reason=rec.diverged,
+        divergence_time=rec.t_diverged,
+        converged=bool(converged),
+    )
+    env = problem.environment
+    summary = SimulationSummary(
+        scenario=scenario,
+        controller=controller,
+        robot=str(getattr(robot, "name", "robot")),
+        gains=gains,
+        rho=rho,
+        stiffness=k,
+        normal=[float(v) for v in env.normal],
+        point=[float(v) for v in env.point],
+        x_d=x_d[-1].tolist(),
+        f_d=(f_dn * n).tolist(),
+        x_inf=x_inf.tolist(),
+        f_inf=f_inf.tolist(),
+        x_final=x[-1].tolist(),
+        f_final=f[-1].tolist(),
+        duration=float(t[-1]),
+        sample_period=T,
+        step=h,
+        integrator=integrator,
+        wall_time=wall,
+        metrics=metrics,
+    )
+    return SimulationResult(
+        t=t, q=q, qd=qd, x=x, xdot=xdot, f=f, f_measured=fm, u=u, tau=tau,
+        force_integral=integral, x_d=x_d, V=V, x_inf=x_inf, f_inf=f_inf, summary=summary,
+    )
+
