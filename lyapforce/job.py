@@ -580,7 +580,9 @@ def default_command(source: str | None) -> str:
 
 
 # --------------------------------------------------------------------------- stages
-def _bounds_stage(problem: Problem, show_progress: bool | None) -> tuple[Any, BoundsSummary]:
+def _bounds_stage(
+    problem: Problem, show_progress: bool | None, notes: list[str]
+) -> tuple[Any, BoundsSummary]:
     """Stage 1: plant bounds (28), (37) via :func:`lyapforce.bounds.plant_bounds_for`."""
     from .bounds import plant_bounds_for
 
@@ -602,13 +604,14 @@ def _bounds_stage(problem: Problem, show_progress: bool | None) -> tuple[Any, Bo
             )
         )
     robot_name = problem.robot.name if (problem.robot is not None and problem.bounds is None) else ""
+    notes.extend(f"bounds: {n}" for n in _get(br, "notes", default=()) or ())
     summary = BoundsSummary(
         lambda_min=_opt_float(pb.lambda_min),
         lambda_max=float(pb.lambda_max),
         phi=float(pb.phi),
         kind=str(_get(br, "kind", default="user")),
         source=pb.source,
-        robot=str(_get(br, "robot", "robot_name", default=robot_name) or robot_name),
+        robot=robot_name or ("" if problem.bounds is not None else str(_get(br, "robot", default=""))),
         sigma_min_j=_opt_float(_get(br, "sigma_min_J", "sigma_min_j", default=None)),
         samples=None if _get(br, "samples", default=None) is None else int(_get(br, "samples")),
         safety_factor=float(_get(br, "safety_factor", default=1.0) or 1.0),
@@ -881,7 +884,7 @@ def run_job(
     notes: list[str] = []
     timings: list[tuple[str, float]] = []
     with progress_bar(len(STAGES) + 2, "main job", show=show_progress) as bar:
-        pb, bounds = _timed(timings, "bounds", lambda: _bounds_stage(problem, False if show_progress is False else show_progress))
+        pb, bounds = _timed(timings, "bounds", lambda: _bounds_stage(problem, show_progress, notes))
         bar.advance()
         derivation = _timed(timings, "derivation", _derivation_stage)
         bar.advance()

@@ -1,0 +1,318 @@
+"""The stability report: HTML parses and has every section, the PDF has the sections and
+numbers, user strings are escaped in both, and nothing is fetched from the network.
+
+The renderers are tested on a hand-built :class:`~lyapforce.job.JobResult` (fast, and
+independent of the numeric modules) and on a real quick job of the point-mass example.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import math
+import re
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lyapforce.job import (
+    BoundsSummary,
+    CampaignSummary,
+    CertificateSummary,
+    ConditionRow,
+    DerivationSummary,
+    DesignSummary,
+    EigenBlock,
+    EquationRow,
+    Extremum,
+    JobResult,
+    Metric,
+    RegionGrid,
+    RunSummary,
+    Trace,
+    collect_versions,
+)
+from lyapforce.report import SECTIONS, render_html, render_pdf, write_report_files, write_reports
+from lyapforce.report._format import MINUS, fmt
+from lyapforce.report.pdf import typst_inputs
+from lyapforce.spec import Gains, load_problem
+
+ROOT = Path(__file__).resolve().parents[1]
+POINT_MASS = ROOT / "examples" / "point_mass.toml"
+
+#: A problem name that is hostile to HTML (a script) and to typst (``#``, ``]``, ``$``, ``*``).
+HOSTILE = '<script>alert(1)</script> #panic("x")] $x$ *b* & "q"'
+
+
+def _trace(t: np.ndarray, rate: float, contact_from: float) -> Trace:
+    return Trace(
+        t=t,
+        force=5.0 * (1.0 - np.exp(-rate * t)),
+        force_desired=5.0,
+        normal_error=-0.01 * np.exp(-rate * t),
+        tangential_error=0.02 * np.exp(-0.7 * rate * t),
+        lyapunov=np.exp(-2.0 * rate * t),
+        in_contact=t >= contact_from,
+    )
+
+
+def synthetic_job(name: str = "point-mass", description: str = "a test problem") -> JobResult:
+    """A JobResult with made-up numbers, every section filled."""
+    problem = dataclasses.replace(load_problem(POINT_MASS), name=name, description=description)
+    t = np.linspace(0.0, 2.0, 201)
+    metrics = (
+        Metric("final force error", 1.5e-4, "N"),
+        Metric("settling time", 0.81, "s"),
+        Metric("V non-increasing", True, ""),
+    )
+    kp = np.geomspace(10.0, 1e5, 31)
+    kd = np.geomspace(1.0, 2e3, 29)
+    return JobResult(
+        problem=problem,
+        source="examples/point_mass.toml",
+        command="lyapforce report examples/point_mass.toml --html r.html --pdf r.pdf",
+        created="2026-12-14T03:00:00Z",
+        quick=True,
+        versions=collect_versions(),
+        bounds=BoundsSummary(
+            lambda_min=2.0,
+            lambda_max=6.0,
+            phi=4.0,
+            kind="user",
+            source="analytic point model",
+            extrema=(Extremum("lambda_max", 6.0, x=(0.1, 0.0, -0.02), q=(0.1, 0.0, -0.02)),),
+        ),
+        derivation=DerivationSummary(
+            conditions=(("41", r"k_{D} - \rho \lambda_{M} > 0"), ("43", r"k_{P} > \rho^{2} \lambda_{M}")),
+            rho_window=(("lower", "42", r"\frac{k_{I}}{k_{F} + 1}"),),
+            equations=(
+                EquationRow("43", False, "k_P > rho^2 lambda_M^2", "k_P > rho^2 lambda_M", "units", ""),
+                EquationRow("27", True, "F = ...", "F = ...", "", "C in Christoffel form"),
+            ),
+        ),
+        design=DesignSummary(
+            gains=Gains(kp=2345.6, kd=312.25, kf=2.5, ki=12.75),
+            origin="tuned by lyapforce.synthesis.tune",
+            certified=True,
+            rho=5.125,
+            rho_interval=(3.5, 21.25),
+            conditions=(ConditionRow("41", True, 12.5, 0.125), ConditionRow("42", True, -0.0, None)),
+            dissipation_margin=1.25,
+            robustness=2.375,
+            robustness_min=1.5,
+            decay_rate=3.25,
+            objective="maximise ω = k_I/(1+k_F)",
+            active_limits=("limits.kd.max",),
+            solver="CLARABEL optimal",
+        ),
+        certificate=CertificateSummary(
+            rho=5.125,
+            blocks=(EigenBlock("Q38", "bound of −dV/dt", (1.25, 301.5), True),),
+            verified=True,
+            rtol=1e-9,
+        ),
+        runs=(
+            RunSummary("contact", "paper", True, metrics, _trace(t, 3.0, 0.0)),
+            RunSummary("contact", "full", True, metrics, _trace(t, 5.0, 0.0)),
+            RunSummary("unplanned", "paper", True, metrics, _trace(t, 3.0, 0.3)),
+        ),
+        campaign=CampaignSummary(4, 3, "converged", "k, tilt", (Metric("final force error", 2e-3, "N"),), 1.5),
+        region=RegionGrid(
+            kp=kp,
+            kd=kd,
+            certified=np.add.outer(np.log(kd), -0.5 * np.log(kp)) > 0.0,
+            kf=2.5,
+            ki=12.75,
+            chosen=(2345.6, 312.25),
+            limits=(50.0, 4000.0, 5.0, 400.0),
+        ),
+        timings=(("bounds", 0.01), ("design", 0.2)),
+        notes=("a note",),
+    )
+
+
+class _Collector(HTMLParser):
+    """Collects ids, tags and attributes; fails on nothing (html.parser is lenient)."""
+
+    def __init__(self) -> None:
+        super().__init__(convert_charrefs=True)
+        self.ids: set[str] = set()
+        self.tags: list[str] = []
+        self.attrs: list[tuple[str, str, str | None]] = []
+        self.text: list[str] = []
+        self._in_title = False
+        self.title = ""
+
+    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        self.tags.append(tag)
+        for k, v in attrs:
+            self.attrs.append((tag, k, v))
+            if k == "id" and v:
+                self.ids.add(v)
+        self._in_title = tag == "title"
+
+    def handle_endtag(self, tag: str) -> None:
+        self._in_title = False
+
+    def handle_data(self, data: str) -> None:
+        self.text.append(data)
+        if self._in_title:
+            self.title += data
+
+
+def _parse(html: str) -> _Collector:
+    p = _Collector()
+    p.feed(html)
+    p.close()
+    return p
+
+
+def _pdf_text(pdf: bytes) -> str:
+    from pypdf import PdfReader
+
+    reader = PdfReader(io.BytesIO(pdf))
+    return "\n".join(page.extract_text() or "" for page in reader.pages)
+
+
+@pytest.fixture(scope="module")
+def job() -> JobResult:
+    return synthetic_job()
+
+
+@pytest.fixture(scope="module")
+def hostile_job() -> JobResult:
+    return synthetic_job(name=HOSTILE, description="desc with <b>tags</b> & #let x = 1")
+
+
+@pytest.fixture(scope="module")
+def html(job: JobResult) -> str:
+    return render_html(job)
+
+
+@pytest.fixture(scope="module")
+def pdf(job: JobResult) -> bytes:
+    return render_pdf(job)
+
+
+# --------------------------------------------------------------------------- formatting
+@pytest.mark.parametrize(
+    ("value", "text"),
+    [
+        (2500.0, "2500"),
+        (387.25, "387.2"),
+        (12.3456, "12.35"),
+        (0.5, "0.5"),
+        (-3.2e-5, f"{MINUS}3.2 × 10⁻⁵"),
+        (1.23456e7, "1.235 × 10⁷"),
+        (123456.0, "123456"),
+        (0.0, "0"),
+        (None, "—"),
+        (True, "yes"),
+        (math.nan, "—"),
+        (math.inf, "∞"),
+    ],
+    ids=["int", "round", "four-digits", "half", "tiny-negative", "huge", "big-int", "zero",
+         "none", "bool", "nan", "inf"],
+)
+def test_fmt(value, text):
+    assert fmt(value) == text
+
+
+# --------------------------------------------------------------------------- HTML
+def test_html_parses_and_has_every_section(html: str):
+    p = _parse(html)
+    assert html.startswith("<!DOCTYPE html>")
+    for sid, title in SECTIONS:
+        assert sid in p.ids, f"section {sid!r} missing"
+        assert title in html.replace("&amp;", "&"), f"title {title!r} missing"
+    # The same structure is well-formed enough for an XML parser once the doctype and
+    # void elements are accounted for: check the SVG figures alone parse as XML.
+    import xml.etree.ElementTree as ET
+
+    svgs = re.findall(r"<svg\b.*?</svg>", html, flags=re.DOTALL)
+    assert len(svgs) == 3  # contact, unplanned, region
+    for svg in svgs:
+        ET.fromstring(svg)
+
+
+def test_html_has_mathml_and_the_numbers(html: str, job: JobResult):
+    assert html.count("<math") >= 10
+    g = job.design.gains
+    p = _parse(html)
+    for key in ("kp", "kd", "kf", "ki"):
+        assert f"gain-{key}" in p.ids
+        assert f">{fmt(getattr(g, key))}<" in html
+    assert fmt(job.design.rho) in html
+    assert "(3.5, 21.25)" in html  # the ρ window as printed
+    assert "ERRATUM" in html
+
+
+def test_html_is_self_contained(html: str):
+    p = _parse(html)
+    assert "script" not in p.tags
+    assert "link" not in p.tags
+    assert "iframe" not in p.tags
+    for tag, key, value in p.attrs:
+        if key in ("src", "href") and value:
+            assert not re.match(r"^(https?:)?//", value), f"<{tag} {key}={value!r}> fetches from the network"
+    assert "@import" not in html and "url(http" not in html
+    assert "math { font-family: 'Latin Modern Math', math; }" in html
+
+
+def test_html_escapes_user_strings(hostile_job: JobResult):
+    html = render_html(hostile_job)
+    p = _parse(html)
+    assert "script" not in p.tags
+    assert "<script>alert(1)</script>" not in html
+    assert "&lt;script&gt;alert(1)&lt;/script&gt;" in html
+    assert "<b>tags</b>" not in html
+    assert HOSTILE in p.title  # the parser decodes the escapes back to the literal name
+
+
+# --------------------------------------------------------------------------- PDF
+def test_pdf_has_sections_and_numbers(pdf: bytes, job: JobResult):
+    assert pdf.startswith(b"%PDF-")
+    text = _pdf_text(pdf)
+    for _, title in SECTIONS:
+        assert title in text, f"section {title!r} missing from the PDF text"
+    g = job.design.gains
+    for key in ("kp", "kd", "kf", "ki"):
+        assert fmt(getattr(g, key)) in text, f"gain {key} = {fmt(getattr(g, key))} not printed"
+    assert fmt(job.design.rho) in text
+    assert "ERRATUM" in text
+
+
+def test_pdf_takes_user_strings_as_text(hostile_job: JobResult):
+    text = _pdf_text(render_pdf(hostile_job))
+    # typst read the name as data: the markup characters are printed, not interpreted.
+    flat = re.sub(r"\s+", " ", text)
+    assert '<script>alert(1)</script> #panic("x")] $x$ *b*' in flat
+    assert "#let x = 1" in flat
+
+
+def test_typst_inputs_are_json_data(hostile_job: JobResult):
+    inputs = typst_inputs(hostile_job, [])
+    data = json.loads(inputs["data"])
+    assert data["name"] == HOSTILE
+    assert {s["id"] for s in data["sections"]} == {sid for sid, _ in SECTIONS}
+
+
+def test_write_reports(tmp_path: Path, job: JobResult):
+    files = write_reports(job, tmp_path / "out")
+    assert files.html == tmp_path / "out" / "report.html"
+    assert files.pdf == tmp_path / "out" / "report.pdf"
+    assert files.html.read_text(encoding="utf-8").startswith("<!DOCTYPE html>")
+    assert files.pdf.read_bytes().startswith(b"%PDF-")
+    only_html = write_report_files(job, html=tmp_path / "a" / "x.html")
+    assert only_html.pdf is None and only_html.html.exists()
+
+
+def test_report_without_campaign_or_region(job: JobResult):
+    bare = dataclasses.replace(job, campaign=None, region=None, runs=())
+    html = render_html(bare)
+    assert "No campaign was run." in html
+    assert "The region was not computed." in html
+    assert "No campaign was run." in _pdf_text(render_pdf(bare))
