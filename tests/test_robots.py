@@ -1,0 +1,302 @@
+"""Tests of lyapforce.robots: the operational-space model (3a)-(3d), ∂B/∂x, skew-symmetry (5)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from lyapforce import tolerances as tol
+from lyapforce.errors import RobotModelError, SpecError
+from lyapforce.robots import (
+    BRANCHES,
+    PointRobot,
+    Robot,
+    example_robot_data_dir,
+    load_robot,
+    load_urdf,
+    panda,
+    puma560,
+    ur5,
+)
+from lyapforce.spec import RobotSpec
+
+# Finite-difference step for derivative checks (rad): central differences have error
+# O(h²) ≈ 1e-10 relative, well inside FINITE_DIFFERENCE_RTOL = 1e-5.
+H = 1e-5
+
+
+@pytest.fixture(scope="module")
+def robots() -> dict[str, Robot]:
+    return {"ur5": ur5(), "panda": panda(), "puma560": puma560(), "point": PointRobot()}
+
+
+NAMES = ["ur5", "panda", "puma560", "point"]
+
+
+def _random_q(robot: Robot, rng: np.random.Generator) -> np.ndarray:
+    """A configuration near the model's reference pose (away from singularities)."""
+    for _ in range(100):
+        q = robot.reference_q + 0.3 * rng.standard_normal(3)
+        if robot.sigma_min(q) > 5 * tol.SIGMA_MIN_J_THRESHOLD:
+            return q
+    raise AssertionError("no regular configuration found")
+
+
+def _B(robot: Robot, q: np.ndarray) -> np.ndarray:
+    return robot.operational(q).B
+
+
+# --------------------------------------------------------------------------- loading
+@pytest.mark.parametrize("name", NAMES, ids=NAMES)
+def test_builtin_loads_with_sane_numbers(robots: dict[str, Robot], name: str) -> None:
+    r = robots[name]
+    assert r.nq == 3 and len(r.joint_names) == 3
+    assert r.q_lower.shape == r.q_upper.shape == (3,)
+    assert np.all(r.q_lower < r.q_upper)
+    q = r.reference_q
+    st = r.operational(q)
+    lam = np.linalg.eigvalsh(st.B)
+    # Arms of 10-30 kg: operational inertia between 0.5 and 100 kg, positive definite.
+    assert 0.5 < lam[0] <= lam[-1] < 100.0
+    assert st.sigma_min > tol.SIGMA_MIN_J_THRESHOLD
+    np.testing.assert_allclose(st.B, st.B.T, atol=1e-12)
+    # gravity pulls down: the force needed to hold the arm points up (+z)
+    assert st.g[2] > 0
+    assert np.allclose(r.fk(r.ik(r.fk(q), branch="any", q_guess=q)), r.fk(q), atol=1e-9)
+
+
+def test_load_robot_dispatch_and_payload() -> None:
+    r = load_robot(RobotSpec(name="ur5", payload=2.0))
+    base = ur5()
+    q = base.reference_q
+    # A point mass m at the operational point adds exactly m I to B(x), eq. (3a).
+    np.testing.assert_allclose(r.operational(q).B - base.operational(q).B, 2.0 * np.eye(3), atol=1e-10)
+    assert r.name.startswith("ur5")
+    p = load_robot(RobotSpec(name="point", payload=1.5))
+    np.testing.assert_allclose(p.mass_matrix(p.reference_q) - PointRobot().mass_matrix(p.reference_q), 1.5 * np.eye(3))
+
+
+def test_with_payload_does_not_mutate_original() -> None:
+    r = ur5()
+    q = r.reference_q
+    B0 = r.operational(q).B.copy()
+    r.with_payload(3.0)
+    np.testing.assert_array_equal(r.operational(q).B, B0)
+
+
+def test_urdf_matches_builtin_ur5() -> None:
+    path = example_robot_data_dir() / "ur_description" / "urdf" / "ur5_robot.urdf"
+    r = load_robot(
+        RobotSpec(name="urdf", urdf=str(path), frame="tool0", lock=("wrist_1_joint", "wrist_2_joint", "wrist_3_joint"))
+    )
+    b = ur5()
+    q = b.reference_q
+    np.testing.assert_allclose(r.operational(q).B, b.operational(q).B, rtol=1e-12)
+    assert r.joint_names == b.joint_names
+
+
+def test_puma560_matches_published_inertia_and_gravity() -> None:
+    """The hand-built six-joint model reproduces the Robotics Toolbox values at q_n.
+
+    Reference: ``p560.inertia(qn)`` and ``p560.gravload(qn)`` for
+    ``qn = [0, π/4, π, 0, π/4, 0]``, as printed in P. Corke, *Robotics, Vision and
+    Control* (Springer 2011), ch. 9 (model with motor inertias Jm G²), 4 digits.
+    """
+    import pinocchio as pin
+
+    from lyapforce.robots import _puma560_full_model
+
+    m = _puma560_full_model()
+    d = m.createData()
+    qn = np.array([0.0, math.pi / 4, math.pi, 0.0, math.pi / 4, 0.0])
+    M = pin.crba(m, d, qn)
+    M = np.triu(M) + np.triu(M, 1).T
+    M_ref = np.array(
+        [
+            [3.6594, -0.4044, 0.1006, -0.0025, 0.0, 0.0],
+            [-0.4044, 4.4137, 0.3509, 0.0, 0.0024, 0.0],
+            [0.1006, 0.3509, 0.9378, 0.0, 0.0015, 0.0],
+            [-0.0025, 0.0, 0.0, 0.1925, 0.0, 0.0],
+            [0.0, 0.0024, 0.0015, 0.0, 0.1713, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.1941],
+        ]
+    )
+    np.testing.assert_allclose(M, M_ref, atol=6e-5)
+    g = pin.computeGeneralizedGravity(m, d, qn)
+    np.testing.assert_allclose(g, [0.0, 31.6399, 6.0351, 0.0, 0.0283, 0.0], atol=6e-5)
+
+
+# --------------------------------------------------------------------------- derivatives
+@pytest.mark.parametrize("name", NAMES, ids=NAMES)
+def test_dB_dx_matches_central_differences(robots: dict[str, Robot], name: str, rng: np.random.Generator) -> None:
+    r = robots[name]
+    for _ in range(3):
+        q = _random_q(r, rng)
+        D = r.dB_dx(q)
+        x = r.fk(q)
+        scale = np.abs(D).max()
+        for i in range(3):
+            # independent route: through the inverse kinematics, B(x ± h e_i)
+            xp, xm = x.copy(), x.copy()
+            xp[i] += H
+            xm[i] -= H
+            qp = r.ik(xp, branch="any", q_guess=q)
+            qm = r.ik(xm, branch="any", q_guess=q)
+            fd = (_B(r, qp) - _B(r, qm)) / (2 * H)
+            assert np.abs(fd - D[i]).max() <= tol.FINITE_DIFFERENCE_RTOL * scale, (name, i)
+
+
+@pytest.mark.parametrize("name", NAMES, ids=NAMES)
+def test_jacobian_dot_matches_central_differences(robots: dict[str, Robot], name: str, rng: np.random.Generator) -> None:
+    r = robots[name]
+    q = _random_q(r, rng)
+    qd = rng.standard_normal(3)
+    fd = (r.jacobian(q + H * qd) - r.jacobian(q - H * qd)) / (2 * H)
+    Jd = r.jacobian_dot(q, qd)
+    assert np.abs(fd - Jd).max() <= tol.FINITE_DIFFERENCE_RTOL * max(np.abs(Jd).max(), 1.0)
+
+
+@pytest.mark.parametrize("name", NAMES, ids=NAMES)
+def test_joint_space_christoffel_identity(robots: dict[str, Robot], name: str, rng: np.random.Generator) -> None:
+    """Ḃ_Q = C_Q + C_Q^T (Christoffel form), i.e. Ḃ_Q − 2C_Q skew, eq. (4)."""
+    r = robots[name]
+    q = _random_q(r, rng)
+    qd = rng.standard_normal(3)
+    Md = (r.mass_matrix(q + H * qd) - r.mass_matrix(q - H * qd)) / (2 * H)
+    C = r.coriolis_matrix(q, qd)
+    assert np.abs(Md - C - C.T).max() <= tol.FINITE_DIFFERENCE_RTOL * max(np.abs(Md).max(), 1.0)
+
+
+@pytest.mark.parametrize("name", NAMES, ids=NAMES)
+def test_operational_skew_symmetry_eq5(robots: dict[str, Robot], name: str, rng: np.random.Generator) -> None:
+    """S = Ḃ − 2C is skew-symmetric, eq. (5); Ḃ by a 4th-order difference along the motion."""
+    r = robots[name]
+    for _ in range(5):
+        q = _random_q(r, rng)
+        qd = rng.standard_normal(3)
+        h = 1e-4
+        Bd = (
+            -_B(r, q + 2 * h * qd) + 8 * _B(r, q + h * qd) - 8 * _B(r, q - h * qd) + _B(r, q - 2 * h * qd)
+        ) / (12 * h)
+        S = Bd - 2 * r.operational(q, qd).C
+        scale = max(np.abs(Bd).max(), 1.0)
+        assert np.abs(S + S.T).max() <= tol.SKEW_SYMMETRY_ATOL * scale, name
+        # and S itself is not trivially zero for the arms
+        if name != "point":
+            assert np.abs(S).max() > 1e-3
+
+
+@pytest.mark.parametrize("name", NAMES, ids=NAMES)
+def test_eq3b_coriolis_consistency(robots: dict[str, Robot], name: str, rng: np.random.Generator) -> None:
+    """C ẋ = J^{-T} C_Q q̇ − B J̇ q̇ (3b), against an independent numpy evaluation."""
+    r = robots[name]
+    q = _random_q(r, rng)
+    qd = rng.standard_normal(3)
+    st = r.operational(q, qd)
+    J = r.jacobian(q)
+    Jit = np.linalg.inv(J).T
+    BQ = r.mass_matrix(q)
+    B_ref = Jit @ BQ @ np.linalg.inv(J)
+    np.testing.assert_allclose(st.B, B_ref, rtol=1e-10, atol=1e-10)  # (3a)
+    np.testing.assert_allclose(st.g, Jit @ r.gravity(q), rtol=1e-10, atol=1e-10)  # (3c)
+    lhs = st.C @ (J @ qd)
+    rhs = Jit @ r.coriolis_matrix(q, qd) @ qd - B_ref @ r.jacobian_dot(q, qd) @ qd
+    np.testing.assert_allclose(lhs, rhs, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", NAMES, ids=NAMES)
+def test_operational_model_reproduces_joint_dynamics(robots: dict[str, Robot], name: str, rng: np.random.Generator) -> None:
+    """With τ = J^T u (3d), the joint-space accelerations satisfy B ẍ + C ẋ + g = u, eq. (2)."""
+    r = robots[name]
+    q = _random_q(r, rng)
+    qd = rng.standard_normal(3)
+    u = 10 * rng.standard_normal(3)
+    st = r.operational(q, qd)
+    qdd = r.forward_dynamics(q, qd, r.joint_torque(q, u))
+    # forward dynamics residual in joint space
+    res_q = r.mass_matrix(q) @ qdd + r.coriolis_matrix(q, qd) @ qd + r.gravity(q) - r.joint_torque(q, u)
+    assert np.abs(res_q).max() < 1e-9
+    xdd = st.J @ qdd + r.jacobian_dot(q, qd) @ qd
+    res = st.B @ xdd + st.C @ (st.J @ qd) + st.g - u
+    assert np.abs(res).max() < 1e-8 * max(1.0, np.abs(u).max())
+
+
+def test_point_model_closed_form(rng: np.random.Generator) -> None:
+    p = PointRobot()
+    x = rng.uniform(-0.5, 0.5, 3)
+    b = p.masses + p.weights @ (x - p.center) ** 2
+    np.testing.assert_allclose(p.operational(x).B, np.diag(b))
+    D = p.dB_dx(x)
+    for i in range(3):
+        np.testing.assert_allclose(D[i], np.diag(2 * p.weights[:, i] * (x[i] - p.center[i])), atol=1e-14)
+    assert np.array_equal(p.jacobian(x), np.eye(3))
+    assert np.abs(D).max() > 0  # B depends on x, so Φ > 0
+
+
+# --------------------------------------------------------------------------- inverse kinematics
+@pytest.mark.parametrize("name", ["ur5", "puma560"], ids=["ur5", "puma560"])
+def test_ik_branches_are_distinct(robots: dict[str, Robot], name: str) -> None:
+    r = robots[name]
+    x = np.array([0.45, 0.0, 0.15])
+    up = r.ik(x, branch="elbow_up")
+    down = r.ik(x, branch="elbow_down")
+    assert np.linalg.norm(r.fk(up) - x) < 1e-9 and np.linalg.norm(r.fk(down) - x) < 1e-9
+    assert r._elbow_height(up) > 0 > r._elbow_height(down)
+    assert np.all(up >= r.q_lower) and np.all(up <= r.q_upper)
+
+
+def test_ik_unreachable_and_bad_branch(robots: dict[str, Robot]) -> None:
+    with pytest.raises(RobotModelError, match="unreachable"):
+        robots["ur5"].ik([3.0, 0.0, 0.0])
+    with pytest.raises(RobotModelError, match="elbow_down"):
+        robots["panda"].ik([0.4, 0.0, 0.15], branch="elbow_down")  # joint 4 bends one way only
+    with pytest.raises(RobotModelError, match="unknown inverse-kinematics branch"):
+        robots["ur5"].ik([0.4, 0.0, 0.15], branch="sideways")
+    assert set(BRANCHES) == {"elbow_up", "elbow_down", "any"}
+
+
+# --------------------------------------------------------------------------- errors
+def test_unknown_frame_names_valid_ones() -> None:
+    with pytest.raises(RobotModelError, match=r"unknown frame 'nope'.*tool0"):
+        load_robot(RobotSpec(name="ur5", frame="nope"))
+
+
+def test_urdf_errors() -> None:
+    path = example_robot_data_dir() / "ur_description" / "urdf" / "ur5_robot.urdf"
+    with pytest.raises(RobotModelError, match=r"unknown joint 'wrist_9'.*wrist_1_joint"):
+        load_urdf(path, "tool0", ["wrist_9"])
+    with pytest.raises(RobotModelError, match="lock joints until exactly three"):
+        load_urdf(path, "tool0", ["wrist_1_joint"])
+    with pytest.raises(RobotModelError, match="not found"):
+        load_urdf("/nonexistent/robot.urdf", "tool0", [])
+    with pytest.raises(RobotModelError, match="outside its limits"):
+        load_urdf(path, "tool0", ["wrist_1_joint", "wrist_2_joint", "wrist_3_joint"], [0.0, 0.0, 99.0])
+    with pytest.raises(RobotModelError, match="needs the name of its operational frame"):
+        load_robot(RobotSpec(name="urdf", urdf=str(path)))
+    with pytest.raises(RobotModelError, match="fixes its own locked joints"):
+        load_robot(RobotSpec(name="panda", lock=("panda_joint1",)))
+
+
+def test_payload_must_be_nonnegative() -> None:
+    with pytest.raises(RobotModelError, match="payload"):
+        ur5().with_payload(-1.0)
+    with pytest.raises(SpecError, match="robot.payload"):
+        RobotSpec(name="ur5", payload=-1.0)
+
+
+def test_inertia_blows_up_near_elbow_singularity() -> None:
+    """B(x) grows without bound as σ_min(J) → 0: why singular workspaces are refused."""
+    from scipy.optimize import minimize_scalar
+
+    r = ur5()
+    res = minimize_scalar(
+        lambda q3: r.sigma_min(np.array([0.0, -0.5, q3])),
+        bounds=(-0.5, 0.5),
+        method="bounded",
+        options={"xatol": 1e-12},
+    )
+    q = np.array([0.0, -0.5, res.x])
+    assert r.sigma_min(q) < 1e-4
+    assert np.linalg.eigvalsh(r.operational(q).B)[-1] > 1e6  # kg, against ~30 kg at regular poses
