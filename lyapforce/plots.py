@@ -15,11 +15,12 @@ import matplotlib
 
 matplotlib.use("Agg")
 
+import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from .errors import SpecError  # noqa: E402
 
-__all__ = ["save_figure"]
+__all__ = ["save_figure", "plot_simulation", "plot_campaign"]
 
 #: File suffixes :func:`save_figure` accepts.
 FIGURE_SUFFIXES = (".png", ".svg")
@@ -55,3 +56,137 @@ def save_figure(fig: Figure, path: str | Path, *, dpi: int = 120) -> Path:
         kwargs["dpi"] = dpi
     fig.savefig(p, **kwargs)
     return p
+
+
+def _finish(fig: Figure, path: str | Path | None) -> Figure:
+    if path is not None:
+        save_figure(fig, path)
+    return fig
+
+
+def plot_simulation(result: Any, path: str | Path | None = None, *, title: str | None = None) -> Figure:
+    """Five stacked panels of one run (:class:`lyapforce.simulate.SimulationResult`).
+
+    1. normal contact force ``n^T f`` against ``f_dn`` (and the measurement when it differs);
+    2. normal position error ``n^T (x_inf - x)`` with ``x_inf`` of eq. (12), mm;
+    3. tangential position error ``||(I - n n^T)(x_d - x)||``, mm (goes to 0);
+    4. the Lyapunov function V(t) of eqs. (29)-(30) (log scale; absent without ρ);
+    5. contact state: penetration ``n^T (x - x0)``, mm, with free-space intervals shaded.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The run.
+    path : str or Path, optional
+        Also save the figure there (``.png`` or ``.svg``).
+    title : str, optional
+        Figure title (default: scenario, controller, robot, gains).
+
+    Returns
+    -------
+    Figure
+    """
+    s = result.summary
+    t = result.t
+    n = np.asarray(s.normal)
+    x0 = np.asarray(s.point)
+    f_dn = float(np.asarray(s.f_d) @ n)
+    fn = result.f @ n
+    nn = np.outer(n, n)
+    e = np.asarray(result.x_inf) - result.x
+    tangential = np.linalg.norm((result.x_d - result.x) @ (np.eye(3) - nn), axis=1)
+    delta = result.x @ n - float(n @ x0)
+    fig = Figure(figsize=(8.0, 9.0), layout="constrained")
+    axes = fig.subplots(5, 1, sharex=True)
+    ax = axes[0]
+    if not np.allclose(result.f_measured, result.f):
+        ax.plot(t, result.f_measured @ n, color="0.7", lw=0.8, label="measured")
+    ax.plot(t, fn, color="C0", label="$n^T f$")
+    ax.axhline(f_dn, color="C3", ls="--", lw=1.0, label="$f_{dn}$")
+    ax.set_ylabel("normal force, N")
+    ax.legend(loc="best", fontsize="small")
+    axes[1].plot(t, 1e3 * (e @ n), color="C1")
+    axes[1].axhline(0.0, color="0.5", lw=0.8)
+    axes[1].set_ylabel("$n^T(x_\\infty - x)$, mm")
+    axes[2].plot(t, 1e3 * tangential, color="C2")
+    axes[2].set_ylabel("tangential error, mm")
+    ax = axes[3]
+    if result.V is not None:
+        V = np.where(result.V > 0, result.V, np.nan)
+        ax.semilogy(t, V, color="C4")
+        ax.set_ylabel("V(t), J")
+        if s.rho is not None:
+            ax.set_title(f"Lyapunov function (29)-(30), ρ = {s.rho:.3g} 1/s", fontsize="small")
+    else:
+        ax.text(0.5, 0.5, "V(t) not computed (no certificate ρ)", ha="center", va="center",
+                transform=ax.transAxes)
+        ax.set_ylabel("V(t)")
+    ax = axes[4]
+    ax.plot(t, 1e3 * delta, color="C5")
+    ax.axhline(0.0, color="0.5", lw=0.8)
+    free = delta <= 0
+    if free.any():
+        ax.fill_between(t, 0, 1, where=free, color="0.85", transform=ax.get_xaxis_transform(),
+                        label="free space", step="post")
+        ax.legend(loc="best", fontsize="small")
+    ax.set_ylabel("penetration, mm")
+    ax.set_xlabel("t, s")
+    m = s.metrics
+    if m.diverged:
+        for a in axes:
+            a.axvline(m.divergence_time, color="C3", lw=1.0)
+        axes[0].set_title(f"diverged at t = {m.divergence_time:.3g} s: {m.divergence_reason}",
+                          color="C3", fontsize="small")
+    g = s.gains
+    fig.suptitle(
+        title
+        or f"{s.scenario} scenario, {s.controller} controller, {s.robot}: "
+        f"k_P={g.kp:g}, k_D={g.kd:g}, k_F={g.kf:g}, k_I={g.ki:g}; k={s.stiffness:g} N/m",
+        fontsize="medium",
+    )
+    return _finish(fig, path)
+
+
+def plot_campaign(result: Any, path: str | Path | None = None) -> Figure:
+    """Outcomes of a campaign (:class:`lyapforce.campaign.CampaignResult`).
+
+    Left: final distance to the predicted equilibrium (12) against the run's stiffness
+    (log-log), successes and failures marked, with the success threshold. Right: force
+    settling time against the plane tilt.
+
+    Parameters
+    ----------
+    result : CampaignResult
+        The campaign.
+    path : str or Path, optional
+        Also save the figure there (``.png`` or ``.svg``).
+
+    Returns
+    -------
+    Figure
+    """
+    from . import tolerances as tol
+
+    runs = [r for r in result.runs if r.metrics is not None]
+    k = np.array([r.sample.stiffness for r in runs])
+    d = np.array([max(r.metrics.distance_to_equilibrium, 1e-16) for r in runs])
+    ok = np.array([r.success for r in runs], dtype=bool)
+    tilt = np.array([r.sample.tilt_deg for r in runs])
+    ts = np.array([np.nan if r.metrics.settling_time is None else r.metrics.settling_time for r in runs])
+    fig = Figure(figsize=(9.0, 3.8), layout="constrained")
+    a1, a2 = fig.subplots(1, 2)
+    if runs:
+        a1.loglog(k[ok], d[ok], "o", color="C2", label="success")
+        a1.loglog(k[~ok], d[~ok], "x", color="C3", label="failure")
+        a2.plot(tilt[ok], ts[ok], "o", color="C2")
+        a2.plot(tilt[~ok], ts[~ok], "x", color="C3")
+    a1.axhline(tol.FINAL_POSITION_ATOL, color="0.5", ls="--", lw=1.0, label="FINAL_POSITION_ATOL")
+    a1.set_xlabel("stiffness k, N/m")
+    a1.set_ylabel("final $||x - x_\\infty||$, m")
+    a1.legend(loc="best", fontsize="small")
+    a2.set_xlabel("plane tilt, deg")
+    a2.set_ylabel("force settling time, s")
+    sm = result.summary
+    fig.suptitle(f"campaign of {sm.runs} runs ({result.scenario}, {result.controller}): "
+                 f"success rate {100 * sm.success_rate:.1f}%", fontsize="medium")
+    return _finish(fig, path)

@@ -1,0 +1,575 @@
+"""Campaigns: many closed-loop runs over sampled uncertainty, in parallel with Dask.
+
+One set of gains is designed for a *range* of plants (stiffness in ``[k_min, k_max]``,
+inertia bounds with a robustness factor); a campaign checks that promise by running
+the simulation of :mod:`lyapforce.simulate` on plants drawn from that range and a bit
+beyond: stiffness log-uniform in ``[k_min, k_max]``, the plane tilted about a random
+axis, a payload at the operational point, and a random start. Runs go to a
+``dask.distributed`` cluster: the one at ``scheduler`` when given, else a
+:class:`~dask.distributed.LocalCluster` of worker processes (``workers=0`` runs them
+in this process, without Dask).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import tolerances as tol
+from ._progress import progress_bar
+from .errors import LyapforceError, SimulationError, SpecError
+from .simulate import CONTROLLERS, SCENARIOS, SimulationMetrics, simulate, tangent_basis
+from .spec import Environment, Gains, Problem
+
+__all__ = [
+    "Uncertainty",
+    "CampaignSample",
+    "CampaignRun",
+    "CampaignSummary",
+    "CampaignResult",
+    "sample_campaign",
+    "run_sample",
+    "summarize",
+    "run_campaign",
+]
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """What a campaign varies from run to run.
+
+    Parameters
+    ----------
+    stiffness : bool
+        Draw k log-uniformly in ``[environment.stiffness_min, stiffness_max]`` (else the
+        nominal k).
+    tilt_max_deg : float
+        Largest tilt of the plane's normal about a random axis through ``x0``, degrees.
+    payload_max : float
+        Largest extra point mass at the operational frame, kg (uniform in [0, max]).
+    start_offset_range : (float, float)
+        Factors on ``simulation.start_offset`` (unplanned contact), uniform.
+    tangential_offset_max : float
+        Largest start offset from x_d along the plane, m (uniform in [-max, max]).
+    """
+
+    stiffness: bool = True
+    tilt_max_deg: float = 5.0
+    payload_max: float = 0.5
+    start_offset_range: tuple[float, float] = (0.5, 1.5)
+    tangential_offset_max: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in ("tilt_max_deg", "payload_max", "tangential_offset_max"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise SpecError(f"uncertainty.{name}", f"must be a finite number >= 0, got {v!r}.")
+        if self.tilt_max_deg >= 60.0:
+            raise SpecError("uncertainty.tilt_max_deg", "must be below 60 degrees.")
+        lo, hi = (float(v) for v in self.start_offset_range)
+        if not (0 <= lo <= hi and math.isfinite(hi)):
+            raise SpecError("uncertainty.start_offset_range", f"need 0 <= lo <= hi, got {(lo, hi)!r}.")
+        object.__setattr__(self, "start_offset_range", (lo, hi))
+
+
+@dataclass(frozen=True)
+class CampaignSample:
+    """The plant and start of one run.
+
+    Attributes
+    ----------
+    index : int
+        Run number.
+    stiffness : float
+        k, N/m.
+    tilt_deg : float
+        Tilt of the plane from the nominal one, degrees.
+    normal : tuple of float
+        The tilted unit normal.
+    payload : float
+        Extra mass at the operational frame, kg.
+    start_offset : float
+        Distance off the plane at the start (unplanned contact), m.
+    tangential_offset : float
+        Start offset from x_d along the plane, m.
+    """
+
+    index: int
+    stiffness: float
+    tilt_deg: float
+    normal: tuple[float, float, float]
+    payload: float
+    start_offset: float
+    tangential_offset: float
+
+
+@dataclass(frozen=True)
+class CampaignRun:
+    """Outcome of one run.
+
+    Attributes
+    ----------
+    sample : CampaignSample
+        The plant and start.
+    metrics : SimulationMetrics or None
+        The run's metrics; None when it could not be set up (``error``).
+    success : bool
+        Whether the run meets the campaign's criteria (see :func:`summarize`).
+    wall_time : float
+        Seconds spent on the run.
+    error : str or None
+        Why the run could not be set up (e.g. an unreachable start).
+    """
+
+    sample: CampaignSample
+    metrics: SimulationMetrics | None
+    success: bool
+    wall_time: float
+    error: str | None = None
+
+
+@dataclass(frozen=True)
+class CampaignSummary:
+    """Success rate and worst metrics of a campaign.
+
+    Attributes
+    ----------
+    runs, successes, diverged, errors : int
+        Counts.
+    success_rate : float
+        ``successes / runs``.
+    criteria : str
+        The success criteria, in words.
+    worst_final_force_error : float or None
+        Largest final ``|f_n - f_dn|``, N.
+    worst_final_force_rel_error : float or None
+        Largest final relative force error.
+    worst_distance_to_equilibrium : float or None
+        Largest final ``||x - x_inf||``, m.
+    worst_final_tangential_error : float or None
+        Largest final tangential error, m.
+    worst_force_overshoot : float or None
+        Largest force overshoot, N.
+    worst_settling_time : float or None
+        Longest settling time among runs that settled, s.
+    unsettled : int
+        Runs whose force never settled.
+    max_contact_losses : int
+        Most bounces in one run.
+    worst_max_penetration : float or None
+        Deepest penetration, m.
+    worst_run : int or None
+        Index of the run farthest from its equilibrium.
+    """
+
+    runs: int
+    successes: int
+    diverged: int
+    errors: int
+    success_rate: float
+    criteria: str
+    worst_final_force_error: float | None
+    worst_final_force_rel_error: float | None
+    worst_distance_to_equilibrium: float | None
+    worst_final_tangential_error: float | None
+    worst_force_overshoot: float | None
+    worst_settling_time: float | None
+    unsettled: int
+    max_contact_losses: int
+    worst_max_penetration: float | None
+    worst_run: int | None
+
+
+@dataclass(frozen=True)
+class CampaignResult:
+    """A finished campaign.
+
+    Attributes
+    ----------
+    problem : str
+        Name of the nominal problem.
+    gains : Gains
+        The gains every run used.
+    rho : float or None
+        Their certificate's ρ, 1/s.
+    scenario, controller : str
+        What each run simulated.
+    duration, sample_period : float
+        Simulated time and controller period of each run, s.
+    uncertainty : Uncertainty
+        What was varied.
+    seed : int
+        Seed of the sampling.
+    runs : tuple of CampaignRun
+        Every run, in index order.
+    summary : CampaignSummary
+        Success rate and worst metrics.
+    wall_time : float
+        Seconds for the whole campaign (cluster start included).
+    workers : int
+        Worker processes used (0: in this process).
+    scheduler : str
+        ``"local"``, ``"LocalCluster"`` or the scheduler address.
+    """
+
+    problem: str
+    gains: Gains
+    rho: float | None
+    scenario: str
+    controller: str
+    duration: float
+    sample_period: float
+    uncertainty: Uncertainty
+    seed: int
+    runs: tuple[CampaignRun, ...]
+    summary: CampaignSummary
+    wall_time: float
+    workers: int
+    scheduler: str
+
+
+# --------------------------------------------------------------------------- sampling
+def _tilted(n: np.ndarray, tilt_rad: float, azimuth: float) -> np.ndarray:
+    """Rotate ``n`` by ``tilt_rad`` about the unit axis ``cos(az) p1 + sin(az) p2`` (Rodrigues)."""
+    p1, p2 = tangent_basis(n)
+    axis = math.cos(azimuth) * p1 + math.sin(azimuth) * p2  # axis ⟂ n
+    out = math.cos(tilt_rad) * n + math.sin(tilt_rad) * np.cross(axis, n)
+    return out / np.linalg.norm(out)
+
+
+def sample_campaign(
+    problem: Problem, runs: int, *, uncertainty: Uncertainty | None = None, seed: int = 0
+) -> list[CampaignSample]:
+    """Draw the plants and starts of a campaign (reproducible for a given ``seed``).
+
+    Parameters
+    ----------
+    problem : Problem
+        The nominal problem (plane, stiffness range, start offset).
+    runs : int
+        Number of runs, >= 1.
+    uncertainty : Uncertainty, optional
+        What to vary; default :class:`Uncertainty`.
+    seed : int
+        Seed of :func:`numpy.random.default_rng`.
+
+    Returns
+    -------
+    list of CampaignSample
+    """
+    if int(runs) < 1:
+        raise SpecError("runs", f"must be >= 1, got {runs!r}.")
+    unc = uncertainty or Uncertainty()
+    rng = np.random.default_rng(seed)
+    env = problem.environment
+    n0 = env.n
+    lo, hi = unc.start_offset_range
+    out = []
+    for i in range(int(runs)):
+        if unc.stiffness:
+            k = float(math.exp(rng.uniform(math.log(env.stiffness_min), math.log(env.stiffness_max))))
+            k = min(max(k, env.stiffness_min), env.stiffness_max)
+        else:
+            k = env.stiffness
+        tilt = math.radians(unc.tilt_max_deg) * float(rng.uniform(0.0, 1.0))
+        n = _tilted(n0, tilt, float(rng.uniform(0.0, 2.0 * math.pi)))
+        out.append(
+            CampaignSample(
+                index=i,
+                stiffness=k,
+                tilt_deg=math.degrees(tilt),
+                normal=tuple(float(v) for v in n),  # type: ignore[arg-type]
+                payload=unc.payload_max * float(rng.uniform(0.0, 1.0)),
+                start_offset=problem.simulation.start_offset * float(rng.uniform(lo, hi)),
+                tangential_offset=unc.tangential_offset_max * float(rng.uniform(-1.0, 1.0)),
+            )
+        )
+    return out
+
+
+# --------------------------------------------------------------------------- one run
+_ROBOTS: dict[Any, Any] = {}
+
+
+def _base_robot(problem: Problem) -> Any:
+    """The problem's arm, loaded once per process (workers reuse it across runs)."""
+    spec = problem.robot
+    if spec is None:
+        raise SpecError("robot", "a campaign needs a [robot] table (e.g. name = \"ur5\").")
+    if spec not in _ROBOTS:
+        from .robots import load_robot
+
+        _ROBOTS[spec] = load_robot(spec)
+    return _ROBOTS[spec]
+
+
+def _success(metrics: SimulationMetrics) -> bool:
+    return metrics.converged
+
+
+CRITERIA = (
+    "not diverged, final |f_n - f_dn| <= FINAL_FORCE_RTOL * max(f_dn, 1 N) "
+    f"(FINAL_FORCE_RTOL = {tol.FINAL_FORCE_RTOL:g}) and final ||x - x_inf|| <= "
+    f"FINAL_POSITION_ATOL = {tol.FINAL_POSITION_ATOL:g} m, with x_inf from eq. (12) for the "
+    "run's own stiffness and plane"
+)
+
+
+def run_sample(
+    problem: Problem,
+    gains: Gains,
+    sample: CampaignSample,
+    *,
+    rho: float | None = None,
+    scenario: str = "unplanned",
+    controller: str = "paper",
+    duration: float | None = None,
+    sample_period: float | None = None,
+) -> CampaignRun:
+    """Run the simulation for one sampled plant (what each Dask task executes).
+
+    Parameters
+    ----------
+    problem : Problem
+        The nominal problem.
+    gains : Gains
+        The gains.
+    sample : CampaignSample
+        The plant and start of this run.
+    rho : float, optional
+        Certificate ρ, for V(t) in continuous-time runs.
+    scenario : str
+        Scenario of :func:`lyapforce.simulate.simulate`.
+    controller : str
+        ``"paper"`` or ``"full"``.
+    duration : float, optional
+        Simulated time, s.
+    sample_period : float, optional
+        Controller period, s (0: continuous time).
+
+    Returns
+    -------
+    CampaignRun
+    """
+    t0 = time.perf_counter()
+    env = problem.environment
+    try:
+        env_i = Environment(
+            normal=sample.normal, point=env.point, stiffness=sample.stiffness,
+            stiffness_min=env.stiffness_min, stiffness_max=env.stiffness_max,
+        )
+        sim_i = dataclasses.replace(problem.simulation, start_offset=sample.start_offset)
+        prob_i = dataclasses.replace(problem, environment=env_i, simulation=sim_i)
+        robot = _base_robot(problem)
+        if sample.payload > 0:
+            robot = robot.with_payload(sample.payload)
+        T = problem.simulation.sample_period if sample_period is None else sample_period
+        res = simulate(
+            prob_i, gains, controller=controller, scenario=scenario, rho=rho, robot=robot,
+            duration=duration, sample_period=sample_period,
+            tangential_offset=sample.tangential_offset, compute_lyapunov=(T == 0),
+        )
+    except (SimulationError, LyapforceError) as exc:
+        return CampaignRun(sample, None, False, time.perf_counter() - t0, str(exc))
+    m = res.metrics
+    return CampaignRun(sample, m, _success(m), time.perf_counter() - t0)
+
+
+# --------------------------------------------------------------------------- summary
+def _worst(values: Sequence[float | None]) -> float | None:
+    vals = [v for v in values if v is not None]
+    return max(vals) if vals else None
+
+
+def summarize(runs: Sequence[CampaignRun]) -> CampaignSummary:
+    """Success rate and worst metrics of a set of runs.
+
+    A run succeeds when it did not diverge and ends within
+    ``tolerances.FINAL_FORCE_RTOL`` of the desired force and
+    ``tolerances.FINAL_POSITION_ATOL`` of its own predicted equilibrium (12).
+
+    Parameters
+    ----------
+    runs : sequence of CampaignRun
+        The runs.
+
+    Returns
+    -------
+    CampaignSummary
+    """
+    ms = [r.metrics for r in runs if r.metrics is not None]
+    successes = sum(r.success for r in runs)
+    worst_run = None
+    if ms:
+        ok = [r for r in runs if r.metrics is not None]
+        worst_run = max(ok, key=lambda r: r.metrics.distance_to_equilibrium).sample.index  # type: ignore[union-attr]
+    return CampaignSummary(
+        runs=len(runs),
+        successes=int(successes),
+        diverged=sum(m.diverged for m in ms),
+        errors=sum(r.metrics is None for r in runs),
+        success_rate=successes / len(runs) if runs else 0.0,
+        criteria=CRITERIA,
+        worst_final_force_error=_worst([m.final_force_error for m in ms]),
+        worst_final_force_rel_error=_worst([m.final_force_rel_error for m in ms]),
+        worst_distance_to_equilibrium=_worst([m.distance_to_equilibrium for m in ms]),
+        worst_final_tangential_error=_worst([m.final_tangential_error for m in ms]),
+        worst_force_overshoot=_worst([m.force_overshoot for m in ms]),
+        worst_settling_time=_worst([m.settling_time for m in ms]),
+        unsettled=sum(m.settling_time is None for m in ms),
+        max_contact_losses=max((m.contact_losses for m in ms), default=0),
+        worst_max_penetration=_worst([m.max_penetration for m in ms]),
+        worst_run=worst_run,
+    )
+
+
+# --------------------------------------------------------------------------- campaign
+def run_campaign(
+    problem: Problem,
+    gains: Gains,
+    *,
+    runs: int = 100,
+    rho: float | None = None,
+    scheduler: str | None = None,
+    workers: int = 2,
+    seed: int = 0,
+    scenario: str = "unplanned",
+    controller: str = "paper",
+    duration: float | None = None,
+    sample_period: float | None = None,
+    uncertainty: Uncertainty | None = None,
+    show_progress: bool | None = None,
+) -> CampaignResult:
+    """Run a campaign of closed-loop simulations over sampled uncertainty.
+
+    Parameters
+    ----------
+    problem : Problem
+        The nominal problem.
+    gains : Gains
+        The gains every run uses.
+    runs : int
+        Number of runs.
+    rho : float, optional
+        Certificate ρ (for V(t) in continuous-time runs).
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://host:8786``); default: start a
+        :class:`~dask.distributed.LocalCluster`.
+    workers : int
+        Worker processes of the LocalCluster (one thread each); 0 runs everything in
+        this process without Dask. Ignored when ``scheduler`` is given.
+    seed : int
+        Seed of the sampling (:func:`sample_campaign`).
+    scenario : str
+        Scenario of each run (default ``"unplanned"``: the hardest start).
+    controller : str
+        ``"paper"`` or ``"full"``.
+    duration : float, optional
+        Simulated time of each run, s (default: the problem's).
+    sample_period : float, optional
+        Controller period, s (default: the problem's).
+    uncertainty : Uncertainty, optional
+        What to vary.
+    show_progress : bool, optional
+        Progress bar (default: when stderr is a terminal).
+
+    Returns
+    -------
+    CampaignResult
+
+    Raises
+    ------
+    SpecError
+        For bad settings.
+    SimulationError
+        If the Dask cluster cannot be started or reached.
+    """
+    if scenario not in SCENARIOS:
+        raise SpecError("scenario", f"unknown scenario {scenario!r}; choose one of {', '.join(SCENARIOS)}.")
+    if controller not in CONTROLLERS:
+        raise SpecError("controller", f"unknown controller {controller!r}; choose one of {', '.join(CONTROLLERS)}.")
+    if int(workers) < 0:
+        raise SpecError("workers", f"must be >= 0, got {workers!r}.")
+    if problem.robot is None:
+        raise SpecError("robot", "a campaign needs a [robot] table (e.g. name = \"ur5\").")
+    samples = sample_campaign(problem, runs, uncertainty=uncertainty, seed=seed)
+    kwargs = dict(rho=rho, scenario=scenario, controller=controller, duration=duration,
+                  sample_period=sample_period)
+    t0 = time.perf_counter()
+    results: list[CampaignRun] = []
+    with progress_bar(len(samples), "campaign", show=show_progress) as bar:
+        if scheduler is None and int(workers) == 0:
+            label, used = "local", 0
+            for s in samples:
+                results.append(run_sample(problem, gains, s, **kwargs))
+                bar.advance()
+        else:
+            label, used = _run_dask(problem, gains, samples, kwargs, scheduler, int(workers), bar, results)
+    results.sort(key=lambda r: r.sample.index)
+    sim = problem.simulation
+    return CampaignResult(
+        problem=problem.name,
+        gains=gains,
+        rho=rho,
+        scenario=scenario,
+        controller=controller,
+        duration=sim.duration if duration is None else float(duration),
+        sample_period=sim.sample_period if sample_period is None else float(sample_period),
+        uncertainty=uncertainty or Uncertainty(),
+        seed=int(seed),
+        runs=tuple(results),
+        summary=summarize(results),
+        wall_time=time.perf_counter() - t0,
+        workers=used,
+        scheduler=label,
+    )
+
+
+def _run_dask(
+    problem: Problem, gains: Gains, samples: list[CampaignSample], kwargs: dict[str, Any],
+    scheduler: str | None, workers: int, bar: Any, results: list[CampaignRun],
+) -> tuple[str, int]:
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError:  # pragma: no cover - dask is a declared extra
+        raise SimulationError(
+            "campaigns need dask.distributed: pip install 'lyapforce[distributed]', or use workers=0."
+        ) from None
+    cluster = None
+    try:
+        if scheduler is not None:
+            client = Client(scheduler, timeout="10s")
+            label = scheduler
+        else:
+            cluster = LocalCluster(
+                n_workers=max(workers, 1), threads_per_worker=1, processes=True,
+                dashboard_address=None, silence_logs=50,
+            )
+            client = Client(cluster)
+            label = "LocalCluster"
+    except (OSError, TimeoutError) as exc:
+        if cluster is not None:
+            cluster.close()
+        where = scheduler or "a LocalCluster"
+        raise SimulationError(f"cannot reach the Dask scheduler at {where}: {exc}") from None
+    try:
+        used = len(client.scheduler_info().get("workers", {}))
+        pf, gf = client.scatter([problem, gains], broadcast=True)
+        futures = [
+            client.submit(run_sample, pf, gf, s, key=f"lyapforce-run-{s.index}-{id(samples)}", **kwargs)
+            for s in samples
+        ]
+        for fut in as_completed(futures):
+            results.append(fut.result())
+            bar.advance()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return label, used
