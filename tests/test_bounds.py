@@ -1,0 +1,214 @@
+"""Tests of lyapforce.bounds: λ_m, λ_M (37) and Φ (28) over a workspace."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from lyapforce import tolerances as tol
+from lyapforce.bounds import (
+    GUARANTEED,
+    SAMPLED,
+    USER,
+    BoundsResult,
+    compute_bounds,
+    phi_unit,
+    plant_bounds_for,
+)
+from lyapforce.errors import SingularWorkspaceError, SpecError
+from lyapforce.robots import PointRobot, ur5
+from lyapforce.spec import PlantBounds, Problem, RobotSpec, Workspace, default_problem, to_dict
+
+# The numeric search must recover the point model's exact bounds to this relative error.
+# λ_M and Φ sit at box corners (sampled exactly); λ_m may sit inside the box and is found
+# by the bounded L-BFGS-B refinement, which converges far below this.
+RECOVERY_RTOL = 1e-6
+
+BOXES = {
+    "default": Workspace((0.3, -0.1, 0.1), (0.5, 0.1, 0.2), e_max=0.05),
+    # s outside the box: λ_m on a face, Φ at another corner
+    "offset": Workspace((0.45, 0.05, -0.3), (0.9, 0.4, -0.1), e_max=0.02),
+    # a flat box (zero thickness along z)
+    "flat": Workspace((0.2, -0.2, 0.15), (0.6, 0.3, 0.15), e_max=0.1),
+}
+
+
+@pytest.fixture(scope="module")
+def ur5_default() -> BoundsResult:
+    return compute_bounds(ur5(), default_problem().workspace)
+
+
+@pytest.mark.parametrize("box", list(BOXES), ids=list(BOXES))
+def test_recovers_point_model_exact_bounds(box: str) -> None:
+    ws = BOXES[box]
+    robot = PointRobot()
+    lm, lM, phi = robot.exact_bounds(ws)
+    res = compute_bounds(robot, ws, samples=128)
+    assert res.kind == SAMPLED
+    assert res.lambda_min == pytest.approx(lm, rel=RECOVERY_RTOL)
+    assert res.lambda_max == pytest.approx(lM, rel=RECOVERY_RTOL)
+    assert res.phi == pytest.approx(phi, rel=RECOVERY_RTOL)
+    assert phi > 0  # B depends on x
+    pts = robot.exact_extreme_points(ws)
+    np.testing.assert_allclose(res.lambda_min_at.x, pts["lambda_min"], atol=1e-4)
+    np.testing.assert_allclose(res.lambda_max_at.x, pts["lambda_max"], atol=1e-9)
+
+
+def test_point_exact_bounds_by_brute_force() -> None:
+    """The closed form agrees with a dense grid evaluation (an independent route)."""
+    robot = PointRobot()
+    ws = BOXES["offset"]
+    lm, lM, phi = robot.exact_bounds(ws)
+    axes = [np.linspace(ws.lower[i], ws.upper[i], 21) for i in range(3)]
+    X = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    b = robot.masses[None, :] + ((X - robot.center) ** 2) @ robot.weights.T
+    grad = 2 * robot.weights[None, :, :] * (X - robot.center)[:, None, :]
+    assert b.min() >= lm - 1e-12 and b.max() == pytest.approx(lM, rel=1e-12)
+    assert ws.e_max * np.linalg.norm(grad, axis=2).max() == pytest.approx(phi, rel=1e-12)
+
+
+def test_refinement_improves_interior_minimum() -> None:
+    ws = BOXES["default"]
+    robot = PointRobot()
+    lm = robot.exact_bounds(ws)[0]
+    rough = compute_bounds(robot, ws, samples=32, refine=False)
+    fine = compute_bounds(robot, ws, samples=32, refine=True)
+    assert rough.lambda_min >= lm and fine.lambda_min >= lm - 1e-12
+    assert abs(fine.lambda_min - lm) < abs(rough.lambda_min - lm)
+    assert not rough.refined and fine.refined
+
+
+def test_phi_unit_against_dense_directions(rng: np.random.Generator) -> None:
+    A = rng.standard_normal((20, 3, 3, 3))
+    D = A + np.transpose(A, (0, 1, 3, 2))
+    phi, e = phi_unit(D)
+    u = rng.standard_normal((4000, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    dense = np.abs(np.linalg.eigvalsh(np.einsum("di,nijk->ndjk", u, D))).max(axis=(1, 2))
+    # φ is a maximum: never below a dense sample, and attained at the returned e.
+    assert np.all(phi >= dense * (1 - 1e-12))
+    assert np.all(phi <= dense * (1 + 2e-2))  # dense sampling is within a few % of the max
+    at_e = np.abs(np.linalg.eigvalsh(np.einsum("ni,nijk->njk", e, D))).max(axis=1)
+    np.testing.assert_allclose(at_e, phi, rtol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(e, axis=1), 1.0, rtol=1e-12)
+
+
+def test_safety_factor_scales_bounds() -> None:
+    ws = BOXES["default"]
+    robot = PointRobot()
+    a = compute_bounds(robot, ws, samples=16)
+    b = compute_bounds(robot, ws, samples=16, safety_factor=2.0)
+    assert b.lambda_max == pytest.approx(2 * a.lambda_max)
+    assert b.phi == pytest.approx(2 * a.phi)
+    assert b.lambda_min == pytest.approx(a.lambda_min / 2)
+    assert b.lambda_max_at.value == pytest.approx(a.lambda_max)  # locations carry raw values
+    assert b.safety_factor == 2.0
+
+
+def test_ur5_default_workspace(ur5_default: BoundsResult) -> None:
+    r = ur5_default
+    assert r.kind == SAMPLED and r.robot == "ur5"
+    assert 0 < r.lambda_min < r.lambda_max and r.phi > 0
+    assert r.sigma_min_J >= tol.SIGMA_MIN_J_THRESHOLD
+    robot = ur5()
+    # each reported extreme is reproduced at its reported configuration
+    for ext, which in ((r.lambda_min_at, 0), (r.lambda_max_at, -1)):
+        q = np.array(ext.q)
+        np.testing.assert_allclose(robot.fk(q), ext.x, atol=1e-9)
+        assert np.linalg.eigvalsh(robot.operational(q).B)[which] == pytest.approx(ext.value, rel=1e-9)
+    q = np.array(r.phi_at.q)
+    D = robot.dB_dx(q)
+    M = np.einsum("i,ijk->jk", r.phi_at.direction, D)
+    assert r.workspace.e_max * np.abs(np.linalg.eigvalsh(M)).max() == pytest.approx(r.phi, rel=1e-9)
+
+
+def test_ur5_estimate_dominates_fresh_samples(ur5_default: BoundsResult, rng: np.random.Generator) -> None:
+    """No independent random point of the box exceeds the sampled estimate (beyond 1%)."""
+    robot = ur5()
+    ws = ur5_default.workspace
+    lo, hi = np.array(ws.lower), np.array(ws.upper)
+    q = None
+    for x in lo + (hi - lo) * rng.random((40, 3)):
+        q = robot.ik(x, branch=ws.branch, q_guess=q)
+        lam = np.linalg.eigvalsh(robot.operational(q).B)
+        assert lam[0] >= ur5_default.lambda_min * (1 - 1e-2)
+        assert lam[-1] <= ur5_default.lambda_max * (1 + 1e-2)
+        phi = ws.e_max * phi_unit(robot.dB_dx(q))[0][0]
+        assert phi <= ur5_default.phi * (1 + 1e-2)
+
+
+def test_reproducible_with_seed() -> None:
+    ws = BOXES["default"]
+    a = compute_bounds(PointRobot(), ws, samples=64, seed=3)
+    b = compute_bounds(PointRobot(), ws, samples=64, seed=3)
+    assert a == b
+
+
+def test_result_is_json_and_plant_bounds(ur5_default: BoundsResult) -> None:
+    d = to_dict(ur5_default)
+    text = json.dumps(d, allow_nan=False)
+    for key in ("lambda_min", "lambda_max", "phi", "sigma_min_J", "kind", "lambda_max_at", "phi_at"):
+        assert key in d
+    assert "q" in d["lambda_max_at"] and len(d["phi_at"]["direction"]) == 3
+    assert json.loads(text)["kind"] == SAMPLED
+    pb = ur5_default.to_plant_bounds()
+    assert isinstance(pb, PlantBounds)
+    assert pb.lambda_max == ur5_default.lambda_max and pb.phi == ur5_default.phi
+    assert pb.source == "sampled estimate (ur5)"
+
+
+# --------------------------------------------------------------------------- plant_bounds_for
+def test_plant_bounds_for_wraps_user_bounds() -> None:
+    p = Problem(bounds=PlantBounds(lambda_max=12.0, phi=3.0, lambda_min=2.0))
+    r = plant_bounds_for(p)
+    assert r.kind == USER and r.lambda_max == 12.0 and r.phi == 3.0 and r.lambda_min == 2.0
+    assert r.to_plant_bounds() == PlantBounds(lambda_max=12.0, phi=3.0, lambda_min=2.0, source=USER)
+
+
+def test_plant_bounds_for_robot_problem_uses_payload() -> None:
+    ws = BOXES["default"]
+    p = Problem(robot=RobotSpec(name="point", payload=1.0), workspace=ws)
+    r = plant_bounds_for(p, show_progress=False)
+    lm, lM, phi = PointRobot().with_payload(1.0).exact_bounds(ws)
+    assert r.lambda_max == pytest.approx(lM, rel=RECOVERY_RTOL)
+    assert r.lambda_min == pytest.approx(lm, rel=RECOVERY_RTOL)
+    assert r.robot == "point+1kg"
+    assert GUARANTEED != r.kind
+
+
+# --------------------------------------------------------------------------- errors
+def test_singular_workspace_is_refused_naming_the_point() -> None:
+    robot = ur5()
+    # 0.01 % short of the elbow singularity (σ_min ≈ 0.005 m/rad)
+    qs = np.array([0.0, -0.5, -0.2367739965])
+    x = 0.9999 * robot.fk(qs) + 1e-4 * np.array([0.0, 0.11, 0.09])
+    with pytest.raises(SingularWorkspaceError, match=r"sigma_min\(J\) = .* < threshold 0\.02 at x = \(0\.727"):
+        compute_bounds(robot, Workspace(tuple(x), tuple(x)), samples=0)
+
+
+def test_unreachable_workspace_is_refused() -> None:
+    with pytest.raises(SingularWorkspaceError, match=r"not reachable by ur5.*elbow_up"):
+        compute_bounds(ur5(), Workspace((1.0, 0.0, 0.0), (1.1, 0.1, 0.1)), samples=8)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [({"samples": -1}, "samples"), ({"safety_factor": 0.5}, "safety_factor"), ({"samples": 2.5}, "samples")],
+    ids=["negative-samples", "safety-below-one", "float-samples"],
+)
+def test_bad_arguments(kwargs: dict, match: str) -> None:
+    with pytest.raises(SpecError, match=match):
+        compute_bounds(PointRobot(), BOXES["default"], **kwargs)
+
+
+@pytest.mark.parametrize("e_max", [0.0, -0.1], ids=["zero", "negative"])
+def test_nonpositive_e_max_is_refused(e_max: float) -> None:
+    with pytest.raises(SpecError, match="workspace.e_max"):
+        Workspace((0.3, -0.1, 0.1), (0.5, 0.1, 0.2), e_max=e_max)
+
+
+def test_inverted_box_is_refused() -> None:
+    with pytest.raises(SpecError, match="inverted box along x"):
+        Workspace((0.5, -0.1, 0.1), (0.3, 0.1, 0.2))
