@@ -245,10 +245,11 @@ class _Evaluator:
     def ik(self, x: np.ndarray, q_guess: np.ndarray | None) -> np.ndarray:
         try:
             return self.robot.ik(x, branch=self.ws.branch, q_guess=q_guess)
-        except RobotModelError as exc:
+        except RobotModelError:
             raise SingularWorkspaceError(
                 f"workspace point x = {_fmt(tuple(x))} m is not reachable by {self.robot.name} on the "
-                f"{self.ws.branch!r} branch ({exc}); shrink or move the workspace box."
+                f"{self.ws.branch!r} branch within its joint limits; shrink or move the workspace box "
+                "(or try another --branch)."
             ) from None
 
     def at(self, x: np.ndarray, q_guess: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -60,6 +60,7 @@ __all__ = [
     "PointRobot",
     "BRANCHES",
     "GRAVITY",
+    "SUGGESTED_WORKSPACES",
     "load_robot",
     "load_urdf",
     "ur5",
@@ -74,6 +75,14 @@ BRANCHES = ("elbow_up", "elbow_down", "any")
 
 #: Standard gravity, m/s², along −z of the base frame for every model.
 GRAVITY = 9.81
+
+#: A box (lower, upper corners, m) known to be reachable on the elbow-up branch and away
+#: from singularities, for built-ins whose base frame makes the default problem's box a
+#: poor fit. The Puma 560's base frame is DH frame 0 at its shoulder, and with its joint
+#: limits it cannot reach the default box's near corner (0.3, -0.1, 0.1) elbow up.
+SUGGESTED_WORKSPACES: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]] = {
+    "puma560": ((0.35, -0.1, 0.1), (0.55, 0.1, 0.2)),
+}
 
 _IK_MAX_ITER = 60
 _IK_MAX_STEP = 0.5  # rad (or m) per Newton step

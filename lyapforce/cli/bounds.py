@@ -1,10 +1,175 @@
-"""``lyapforce bounds``: not implemented yet (placeholder so the CLI assembles)."""
+"""``lyapforce bounds``: λ_m, λ_M and Φ of an arm over a workspace box, eqs. (28), (37).
+
+A thin layer over :func:`lyapforce.bounds.compute_bounds`: it parses the flags into a
+:class:`~lyapforce.spec.RobotSpec` and a :class:`~lyapforce.spec.Workspace`, runs the search
+and prints the result (or its JSON). Defaults come from the built-in default problem.
+"""
 
 from __future__ import annotations
 
+import math
+from pathlib import Path
+
 import typer
+
+from ..bounds import DEFAULT_SAMPLES, compute_bounds
+from ..errors import SingularWorkspaceError, SpecError
+from ..robots import BRANCHES, SUGGESTED_WORKSPACES, load_robot
+from ..spec import RobotSpec, Workspace, default_problem
+from ._common import emit_json, fail, guarded
+
+__all__ = ["register", "parse_workspace", "parse_names", "parse_floats", "bounds_command"]
+
+ROBOTS = ("ur5", "panda", "puma560", "point")
+
+
+def parse_workspace(text: str) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """Parse ``XMIN:XMAX,YMIN:YMAX,ZMIN:ZMAX`` (metres) into ``(lower, upper)``.
+
+    Nothing is evaluated: each bound must be a plain decimal number.
+
+    Raises
+    ------
+    SpecError
+        Naming ``--workspace`` and what is wrong (format, a non-number, an inverted interval).
+    """
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) != 3:
+        raise SpecError(
+            "--workspace",
+            f"expected three intervals XMIN:XMAX,YMIN:YMAX,ZMIN:ZMAX (metres), got {len(parts)} in {text!r}.",
+        )
+    lo: list[float] = []
+    hi: list[float] = []
+    for axis, part in zip("xyz", parts, strict=True):
+        ends = part.split(":")
+        if len(ends) != 2:
+            raise SpecError("--workspace", f"interval for {axis} must be MIN:MAX, got {part!r}.")
+        vals = []
+        for end in ends:
+            try:
+                v = float(end)
+            except ValueError:
+                raise SpecError("--workspace", f"{end.strip()!r} in the {axis} interval is not a number.") from None
+            if not math.isfinite(v):
+                raise SpecError("--workspace", f"the {axis} interval must be finite, got {part!r}.")
+            vals.append(v)
+        if vals[0] > vals[1]:
+            raise SpecError("--workspace", f"inverted {axis} interval {part!r}: MIN > MAX; swap them.")
+        lo.append(vals[0])
+        hi.append(vals[1])
+    return (lo[0], lo[1], lo[2]), (hi[0], hi[1], hi[2])
+
+
+def parse_names(text: str | None) -> tuple[str, ...]:
+    """Comma-separated names (``J1,J2``) as a tuple, blanks dropped."""
+    if not text:
+        return ()
+    return tuple(p.strip() for p in text.split(",") if p.strip())
+
+
+def parse_floats(option: str, text: str | None) -> tuple[float, ...]:
+    """Comma-separated numbers as a tuple of floats (no evaluation)."""
+    out = []
+    for p in parse_names(text):
+        try:
+            out.append(float(p))
+        except ValueError:
+            raise SpecError(option, f"{p!r} is not a number.") from None
+    return tuple(out)
+
+
+@guarded
+def bounds_command(
+    robot: str | None = typer.Option(
+        None, "--robot", help="Built-in model: ur5, panda, puma560 or point (default: the default problem's)."
+    ),
+    urdf: Path | None = typer.Option(  # noqa: B008 - typer idiom
+        None, "--urdf", help="A URDF file instead of a built-in (needs --frame, --lock)."
+    ),
+    frame: str | None = typer.Option(None, "--frame", help="Operational frame (overrides a built-in's)."),
+    lock: str | None = typer.Option(None, "--lock", help="Joints to lock, comma-separated: J1,J2,..."),
+    lock_values: str | None = typer.Option(None, "--lock-values", help="Values of the locked joints, rad (default 0)."),
+    payload: float = typer.Option(0.0, "--payload", help="Point mass at the operational frame, kg."),
+    workspace: str | None = typer.Option(
+        None, "--workspace", help="Box XMIN:XMAX,YMIN:YMAX,ZMIN:ZMAX in the base frame, m (default: the default problem's)."
+    ),
+    e_max: float | None = typer.Option(None, "--e-max", help="Error radius e_max of (28), m (> 0)."),
+    branch: str | None = typer.Option(None, "--branch", help=f"IK branch: {', '.join(BRANCHES)}."),
+    samples: int = typer.Option(DEFAULT_SAMPLES, "--samples", help="Sobol points besides the 27 structured ones."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the Sobol sequence."),
+    safety_factor: float = typer.Option(1.0, "--safety-factor", help=">= 1: multiplies λ_M and Φ, divides λ_m."),
+    no_refine: bool = typer.Option(False, "--no-refine", help="Skip the local refinement of the extremes."),
+    as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    """λ_m, λ_M and Φ of an arm over a workspace box (a sampled estimate), eqs. (28), (37)."""
+    default = default_problem()
+    if robot is not None and urdf is not None:
+        fail("give either --robot or --urdf, not both.")
+    if robot is not None and robot.lower() not in ROBOTS:
+        fail(f"--robot: unknown robot {robot!r}; choose one of {', '.join(ROBOTS)} (or --urdf PATH).")
+    if urdf is not None:
+        if not frame:
+            fail("--urdf needs --frame F (the operational frame).")
+        spec = RobotSpec(
+            name="urdf",
+            urdf=str(urdf),
+            frame=frame,
+            lock=parse_names(lock),
+            lock_values=parse_floats("--lock-values", lock_values),
+            payload=payload,
+        )
+    else:
+        name = (robot or (default.robot.name if default.robot else "ur5")).lower()
+        spec = RobotSpec(
+            name=name,
+            frame=frame,
+            lock=parse_names(lock),
+            lock_values=parse_floats("--lock-values", lock_values),
+            payload=payload,
+        )
+    dws = default.workspace or Workspace()
+    if workspace is not None:
+        lower, upper = parse_workspace(workspace)
+    else:
+        lower, upper = dws.lower, dws.upper
+    ws = Workspace(
+        lower=lower,
+        upper=upper,
+        e_max=dws.e_max if e_max is None else e_max,
+        branch=dws.branch if branch is None else branch,
+    )
+    if ws.branch not in BRANCHES:
+        fail(f"--branch: unknown branch {ws.branch!r}; choose one of {', '.join(BRANCHES)}.")
+    model = load_robot(spec)
+    try:
+        result = compute_bounds(
+            model,
+            ws,
+            samples=samples,
+            seed=seed,
+            refine=not no_refine,
+            safety_factor=safety_factor,
+            show_progress=False if (quiet or as_json) else None,
+        )
+    except SingularWorkspaceError as exc:
+        hint = ""
+        if workspace is None and spec.name in SUGGESTED_WORKSPACES:
+            lo, hi = SUGGESTED_WORKSPACES[spec.name]
+            box = ",".join(f"{a:g}:{b:g}" for a, b in zip(lo, hi, strict=True))
+            hint = f" For {spec.name}, a reachable box is --workspace {box}."
+        fail(f"{exc}{hint}")
+        return
+    if as_json:
+        emit_json(result)
+    else:
+        typer.echo(result.summary())
 
 
 def register(app: typer.Typer) -> None:
-    """Add the ``bounds`` command to ``app`` (nothing yet)."""
-    return None
+    """Add the ``bounds`` command to ``app``."""
+    app.command(
+        "bounds",
+        help="λ_m, λ_M and Φ of an arm over a workspace box (sampled estimate), eqs. (28), (37).",
+    )(bounds_command)
