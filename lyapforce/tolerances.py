@@ -44,14 +44,17 @@ LINEAR_STABILITY_RTOL = 1e-9
 #: lambda_max times this fraction as the smallest eigenvalue of B.
 LINEAR_LAMBDA_MIN_FALLBACK_FRACTION = 1e-2
 
-#: An SDP Lyapunov certificate is accepted when, re-checked in numpy, X's smallest
-#: eigenvalue and -(F^T X + X F + 2 alpha X)'s smallest eigenvalue both exceed this fraction
-#: of the respective largest absolute eigenvalue.
-POLYTOPIC_RECHECK_RTOL = 1e-7
+#: An SDP Lyapunov certificate is accepted when, re-checked in numpy, P's smallest
+#: eigenvalue and -(F^T P + P F + 2 alpha P)'s smallest eigenvalue both exceed this fraction
+#: of the respective largest absolute eigenvalue (eigvalsh is accurate to ~1e-15 of it).
+POLYTOPIC_RECHECK_RTOL = 1e-10
 
-#: Margin imposed inside the SDP: F^T X + X F + 2 alpha X <= -margin * I with X >= I
-#: (in balanced coordinates), so that the numeric re-check has room.
-POLYTOPIC_LMI_MARGIN = 1e-6
+#: The SDP maximises gamma in F^T P + P F + 2 alpha P <= -gamma ||F||_2 I; a solution
+#: with gamma at or below this counts as infeasible (balanced coordinates).
+POLYTOPIC_LMI_MARGIN = 1e-9
+
+#: The SDP's Lyapunov matrices satisfy I <= P <= POLYTOPIC_COND_MAX I (balanced coordinates).
+POLYTOPIC_COND_MAX = 1e6
 
 #: The sampled-data loop counts as stable when its spectral radius is below 1 - this.
 SAMPLED_SPECTRAL_RTOL = 1e-9
