@@ -89,3 +89,15 @@ IK_POSITION_ATOL = 1e-11
 
 #: Slack (rad or m) accepted when a joint value is compared with its limits.
 JOINT_LIMIT_ATOL = 1e-9
+
+# --- synthesis (tune, repair) ------------------------------------------------------------
+#: Relative margin imposed on every LMI of the design SDPs, ``M ⪰ ε Diag(M)`` (invariant
+#: under diagonal rescaling), so that the numpy certificate has room to pass.
+SYNTHESIS_LMI_MARGIN = 1e-3
+
+#: Relative (geometric) width at which the bisections on the rate ω and on ρ stop.
+SYNTHESIS_BISECTION_RTOL = 1e-4
+
+#: A designed gain within this relative distance of a limit counts as sitting on it (and a
+#: repaired gain that moved by less counts as unchanged).
+SYNTHESIS_ACTIVE_LIMIT_RTOL = 1e-5
