@@ -10,6 +10,7 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
+from .bounds import BoundsResult, compute_bounds, plant_bounds_for
 from .errors import (
     CertificateError,
     InfeasibleError,
@@ -21,6 +22,7 @@ from .errors import (
     SolverInaccurateWarning,
     SpecError,
 )
+from .robots import OperationalState, PointRobot, Robot, load_robot
 from .spec import (
     DesignSpec,
     Environment,
@@ -65,4 +67,12 @@ __all__ = [
     "load_problem",
     "problem_from_dict",
     "default_problem",
+    # robots and bounds
+    "Robot",
+    "PointRobot",
+    "OperationalState",
+    "load_robot",
+    "BoundsResult",
+    "compute_bounds",
+    "plant_bounds_for",
 ]

@@ -30,8 +30,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import minimize
-from scipy.stats import qmc
 
 from . import tolerances as tol
 from ._progress import progress_bar
@@ -334,6 +332,8 @@ def compute_bounds(
     hi = np.asarray(workspace.upper, dtype=float)
     pts = _structured_points(lo, hi)
     if samples > 0:
+        from scipy.stats import qmc  # imported here: scipy.stats costs ~0.3 s at import
+
         sob = qmc.Sobol(d=3, scramble=True, seed=seed)
         m = int(math.ceil(math.log2(max(samples, 1))))
         u = sob.random_base2(m)[:samples]
@@ -402,6 +402,11 @@ def compute_bounds(
         samples=n,
         evaluations=ev.count,
         refined=bool(refine),
+        notes=(
+            f"sampled estimate over {n} points of the box"
+            + (" with local refinement of each extreme" if refine else "")
+            + "; not a guaranteed bound (use safety_factor for margin)",
+        ),
         lambda_min_at=ext(lm),
         lambda_max_at=ext(lM),
         phi_at=ext(ph, e_max),
@@ -413,6 +418,8 @@ def _refine(
     ev: _Evaluator, key: str, x0: np.ndarray, q0: np.ndarray, lo: np.ndarray, hi: np.ndarray
 ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray | None] | None:
     """Bounded local search of one extreme from a sample; returns (value, x, q, e) or None."""
+    from scipy.optimize import minimize
+
     free = hi > lo
     if not np.any(free):
         return None
