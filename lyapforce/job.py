@@ -145,6 +145,8 @@ class EquationRow:
         One-line comment.
     assumption : str
         Assumption the step rests on, if any.
+    printed_latex, derived_latex : str
+        The same forms as LaTeX (``""`` when not available).
     """
 
     eq: str
@@ -153,6 +155,8 @@ class EquationRow:
     derived: str
     note: str = ""
     assumption: str = ""
+    printed_latex: str = ""
+    derived_latex: str = ""
 
 
 @dataclass(frozen=True)
@@ -216,6 +220,8 @@ class DesignSummary:
         Slack of each condition at ρ.
     dissipation_margin : float, optional
         μ: the smallest eigenvalue of the (38) ẋ/e matrix at ρ (mixed units).
+    dissipation_scaled : float, optional
+        The same in the coordinates (ẋ, ρe), N·s/m.
     robustness : float, optional
         γ*: the largest factor by which λ_M and Φ may both grow with the gains certified.
     robustness_min : float
@@ -237,6 +243,7 @@ class DesignSummary:
     rho_interval: tuple[float, float] | None
     conditions: tuple[ConditionRow, ...] = ()
     dissipation_margin: float | None = None
+    dissipation_scaled: float | None = None
     robustness: float | None = None
     robustness_min: float = 1.0
     decay_rate: float | None = None
@@ -277,16 +284,22 @@ class CertificateSummary:
         The certificate's ρ, 1/s.
     blocks : tuple of EigenBlock
         Each matrix checked.
+    sdot_coefficients : tuple of (str, float)
+        The ṡ_n² coefficient k(ρk'_F − k_I) of (36)/(38) at each stiffness, N/(m·s); > 0.
     verified : bool
         Whether every block passed (this alone decides "certified").
     rtol : float
         Relative eigenvalue tolerance of the check.
+    failures : tuple of str
+        What failed the re-check (empty when verified).
     """
 
     rho: float | None
     blocks: tuple[EigenBlock, ...]
     verified: bool
     rtol: float
+    sdot_coefficients: tuple[tuple[str, float], ...] = ()
+    failures: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -493,7 +506,7 @@ class JobSettings:
     campaign_runs : int
         Runs of the campaign (0 skips it).
     campaign_workers : int
-        Local worker processes for the campaign.
+        Local worker processes for the campaign (0: in this process, without Dask).
     region_points : int
         Grid points per axis of the certified-region picture.
     trace_points : int
@@ -508,7 +521,7 @@ class JobSettings:
 
 
 #: Quick mode: short simulations, a tiny campaign, a coarse region (tests, previews).
-QUICK = JobSettings(duration=1.0, campaign_runs=4, campaign_workers=1, region_points=41, trace_points=400)
+QUICK = JobSettings(duration=1.0, campaign_runs=4, campaign_workers=0, region_points=41, trace_points=400)
 #: The full job (default).
 FULL = JobSettings(duration=None, campaign_runs=24, campaign_workers=2, region_points=121, trace_points=1500)
 
@@ -610,10 +623,10 @@ def _bounds_stage(
         lambda_max=float(pb.lambda_max),
         phi=float(pb.phi),
         kind=str(_get(br, "kind", default="user")),
-        source=pb.source,
+        source=problem.bounds.source if problem.bounds is not None else pb.source,
         robot=robot_name or ("" if problem.bounds is not None else str(_get(br, "robot", default=""))),
         sigma_min_j=_opt_float(_get(br, "sigma_min_J", "sigma_min_j", default=None)),
-        samples=None if _get(br, "samples", default=None) is None else int(_get(br, "samples")),
+        samples=int(_get(br, "samples", default=0) or 0) or None,
         safety_factor=float(_get(br, "safety_factor", default=1.0) or 1.0),
         extrema=tuple(extrema),
     )
@@ -640,18 +653,25 @@ def _derivation_stage() -> DerivationSummary:
             derived=str(e.derived),
             note=str(e.note),
             assumption=str(e.assumption),
+            printed_latex=str(getattr(e, "printed_latex", "") or ""),
+            derived_latex=str(getattr(e, "derived_latex", "") or ""),
         )
         for e in d.equations
     )
     return DerivationSummary(conditions=conditions, rho_window=tuple(window), equations=rows)
 
 
-_BLOCK_DESCRIPTIONS = {
-    "q38": "−V̇ bound (38), (ẋ, e) block, ⊗ I₃",
-    "p40_xe_max": "P (40), (ẋ, e) block at B = λ_M I",
-    "p40_xe_min": "P (40), (ẋ, e) block at B = λ_m I",
-    "p40_s": "P (40), (s_n, ṡ_n) block × k",
-}
+#: What each certificate matrix of :class:`lyapforce.conditions.Certificate` is, by name prefix.
+_BLOCK_DESCRIPTIONS = (
+    ("P40_xe(lambda_max)", "P (40), (ẋ, e) block at the worst-case inertia B = λ_M I (6×6)"),
+    ("P40_xe(lambda_min)", "P (40), (ẋ, e) block at B = λ_m I (6×6)"),
+    ("k*P40_s", "P (40), (s_n, ṡ_n) block times k (2×2)"),
+    ("Q38", "bound of −dV/dt (38), (ẋ, e) block ⊗ I₃ at λ_M and Φ (6×6)"),
+)
+
+
+def _describe_block(name: str) -> str:
+    return next((text for prefix, text in _BLOCK_DESCRIPTIONS if name.startswith(prefix)), "")
 
 
 def _design_stage(problem: Problem, pb: Any, notes: list[str]) -> tuple[Any, DesignSummary]:
@@ -692,6 +712,14 @@ def _design_stage(problem: Problem, pb: Any, notes: list[str]) -> tuple[Any, Des
     status = _get(tuned, "status", default="") if tuned is not None else ""
     solver = _get(tuned, "solver", default="") if tuned is not None else ""
     decay = _get(src, "decay_rate", "linearized_decay_rate", default=None)
+    decay = _get(decay, "rate", default=decay)
+    if decay is None:
+        from .conditions import linearized_decay_rate
+
+        decay = linearized_decay_rate(gains, pb, stiffness).rate
+    reason = str(_get(chk, "reason", default="") or "")
+    if reason:
+        notes.append(f"check: {reason}")
     summary = DesignSummary(
         gains=gains,
         origin=origin,
@@ -700,6 +728,7 @@ def _design_stage(problem: Problem, pb: Any, notes: list[str]) -> tuple[Any, Des
         rho_interval=None if interval is None else (float(interval[0]), float(interval[1])),
         conditions=tuple(conditions),
         dissipation_margin=_opt_float(_get(margins, "dissipation", default=None)),
+        dissipation_scaled=_opt_float(_get(margins, "dissipation_scaled", default=None)),
         robustness=_opt_float(_get(margins, "robustness", default=None)),
         robustness_min=float(problem.design.robustness_min),
         decay_rate=_opt_float(decay),
@@ -713,33 +742,29 @@ def _design_stage(problem: Problem, pb: Any, notes: list[str]) -> tuple[Any, Des
 
 def _certificate_stage(chk: Any) -> CertificateSummary:
     """Stage 4: the certificate's matrices and eigenvalues; the numpy re-check decides."""
-    from . import tolerances
-    from .conditions import verify_certificate
+    from .conditions import certificate_failures
 
-    cert = _get(chk, "certificate", default=None)
-    if cert is None:
-        return CertificateSummary(rho=None, blocks=(), verified=False, rtol=tolerances.CERTIFICATE_EIG_RTOL)
-    verified = bool(verify_certificate(cert))
+    cert = chk.certificate
+    failures = tuple(certificate_failures(cert))
     blocks = []
-    eig = _get(cert, "eigenvalues", default=None)
-    items = eig.items() if isinstance(eig, Mapping) else ()
-    for name, values in items:
-        vals = tuple(float(v) for v in np.sort(np.ravel(np.asarray(values, dtype=float))))
-        scale = max((abs(v) for v in vals), default=0.0)
-        positive = bool(vals) and vals[0] > tolerances.CERTIFICATE_EIG_RTOL * scale
+    for name, values in cert.eigenvalues.items():
+        vals = tuple(float(v) for v in np.sort(np.asarray(values, dtype=float)))
+        amax = max((abs(v) for v in vals), default=0.0)
         blocks.append(
             EigenBlock(
                 name=str(name),
-                description=_BLOCK_DESCRIPTIONS.get(str(name).lower(), ""),
+                description=_describe_block(str(name)),
                 eigenvalues=vals,
-                positive=positive,
+                positive=bool(vals) and vals[0] > 0 and vals[0] >= cert.rtol * amax,
             )
         )
     return CertificateSummary(
-        rho=_opt_float(_get(cert, "rho", default=None)),
+        rho=float(cert.rho),
         blocks=tuple(blocks),
-        verified=verified,
-        rtol=tolerances.CERTIFICATE_EIG_RTOL,
+        verified=not failures,
+        rtol=float(cert.rtol),
+        sdot_coefficients=tuple((str(k), float(v)) for k, v in cert.sdot_coefficient.items()),
+        failures=failures,
     )
 
 
@@ -829,16 +854,90 @@ def _runs_stage(
     return tuple(out)
 
 
-def _campaign_stage(problem: Problem, gains: Gains, rho: float | None, settings: JobSettings) -> CampaignSummary | None:
-    """Stage 5b: a small campaign over sampled uncertainty (:mod:`lyapforce.campaign`)."""
+#: (attribute of lyapforce.campaign.CampaignSummary, label, unit) shown in reports.
+CAMPAIGN_METRICS: tuple[tuple[str, str, str], ...] = (
+    ("worst_final_force_error", "final force error", "N"),
+    ("worst_final_force_rel_error", "final relative force error", ""),
+    ("worst_distance_to_equilibrium", "distance to x∞ (12)", "m"),
+    ("worst_final_tangential_error", "final tangential error", "m"),
+    ("worst_force_overshoot", "force overshoot", "N"),
+    ("worst_settling_time", "settling time (runs that settled)", "s"),
+    ("unsettled", "runs that never settled", ""),
+    ("max_contact_losses", "contact losses in one run", ""),
+    ("worst_max_penetration", "largest penetration", "m"),
+    ("diverged", "diverged runs", ""),
+    ("errors", "runs that failed to start", ""),
+)
+
+
+def _campaign_stage(
+    problem: Problem, gains: Gains, rho: float | None, settings: JobSettings, show_progress: bool | None
+) -> CampaignSummary | None:
+    """Stage 5b: a small campaign over sampled uncertainty (:func:`lyapforce.campaign.run_campaign`)."""
     if settings.campaign_runs <= 0:
         return None
-    raise NotImplementedError  # wired when lyapforce.campaign lands
+    from .campaign import Uncertainty, run_campaign
+
+    t0 = time.perf_counter()
+    unc = Uncertainty()
+    res = run_campaign(
+        problem,
+        gains,
+        runs=settings.campaign_runs,
+        rho=rho,
+        workers=settings.campaign_workers,
+        duration=settings.duration,
+        uncertainty=unc,
+        show_progress=show_progress,
+    )
+    s = res.summary
+    sampled = (
+        ("stiffness k log-uniform in [k_min, k_max], " if unc.stiffness else "")
+        + f"plane tilt up to {unc.tilt_max_deg:g}°, payload up to {unc.payload_max:g} kg, "
+        f"start offset × [{unc.start_offset_range[0]:g}, {unc.start_offset_range[1]:g}], "
+        f"tangential start offset up to {unc.tangential_offset_max:g} m; "
+        f"scenario {res.scenario!r}, controller {res.controller!r}, {res.workers} worker(s), "
+        f"{res.duration:g} s each"
+    )
+    return CampaignSummary(
+        runs=int(s.runs),
+        successes=int(s.successes),
+        criteria=str(s.criteria),
+        sampled=sampled,
+        worst=tuple(Metric(label, _get(s, attr, default=None), unit) for attr, label, unit in CAMPAIGN_METRICS),
+        seconds=time.perf_counter() - t0,
+    )
+
+
+def _log_range(lo: float, hi: float, value: float) -> tuple[float, float]:
+    """A geometric plotting range around [lo, hi] that also holds ``value``."""
+    lo = lo if lo > 0 else hi * 1e-3
+    return (min(lo, value) / 3.0, max(hi, value) * 3.0)
 
 
 def _region_stage(problem: Problem, pb: Any, gains: Gains, settings: JobSettings) -> RegionGrid:
     """Stage 6: the certified region on a (k_P, k_D) grid at the chosen k_F, k_I."""
-    raise NotImplementedError  # wired when lyapforce.conditions lands
+    from .conditions import certified_region_grid
+
+    lim = problem.limits
+    region = certified_region_grid(
+        gains.kf,
+        gains.ki,
+        pb,
+        kp_range=_log_range(lim.kp.lo, lim.kp.hi, gains.kp),
+        kd_range=_log_range(lim.kd.lo, lim.kd.hi, gains.kd),
+        n_kp=settings.region_points,
+        n_kd=settings.region_points,
+    )
+    return RegionGrid(
+        kp=np.asarray(region.kp, dtype=float),
+        kd=np.asarray(region.kd, dtype=float),
+        certified=np.asarray(region.certified, dtype=bool),
+        kf=float(gains.kf),
+        ki=float(gains.ki),
+        chosen=(float(gains.kp), float(gains.kd)),
+        limits=(float(lim.kp.lo), float(lim.kp.hi), float(lim.kd.lo), float(lim.kd.hi)),
+    )
 
 
 STAGES = ("bounds", "derivation", "design", "certificate", "simulations", "campaign", "region")
@@ -884,7 +983,7 @@ def run_job(
     notes: list[str] = []
     timings: list[tuple[str, float]] = []
     with progress_bar(len(STAGES) + 2, "main job", show=show_progress) as bar:
-        pb, bounds = _timed(timings, "bounds", lambda: _bounds_stage(problem, show_progress, notes))
+        pb, bounds = _timed(timings, "bounds", lambda: _bounds_stage(problem, False, notes))
         bar.advance()
         derivation = _timed(timings, "derivation", _derivation_stage)
         bar.advance()
@@ -898,7 +997,9 @@ def run_job(
         runs = _timed(
             timings, "simulations", lambda: _runs_stage(sim_problem, design.gains, design.rho, settings, bar)
         )
-        campaign = _timed(timings, "campaign", lambda: _campaign_stage(sim_problem, design.gains, design.rho, settings))
+        campaign = _timed(
+            timings, "campaign", lambda: _campaign_stage(sim_problem, design.gains, design.rho, settings, False),
+        )
         bar.advance()
         region = _timed(timings, "region", lambda: _region_stage(problem, pb, design.gains, settings))
         bar.advance()

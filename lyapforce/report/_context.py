@@ -243,6 +243,8 @@ def build_context(job: JobResult) -> dict[str, Any]:
                     "verdict": "agrees" if e.agrees else "ERRATUM",
                     "printed": e.printed,
                     "derived": e.derived,
+                    "printed_latex": e.printed_latex,
+                    "derived_latex": e.derived_latex,
                     "note": e.note,
                     "assumption": e.assumption,
                 }
@@ -274,6 +276,8 @@ def build_context(job: JobResult) -> dict[str, Any]:
             "rho": fmt(cert.rho),
             "verified": fmt(cert.verified),
             "rtol": fmt(cert.rtol),
+            "sdot": [{"name": n, "value": fmt(v)} for n, v in cert.sdot_coefficients],
+            "failures": list(cert.failures),
             "blocks": [
                 {
                     "name": b.name,

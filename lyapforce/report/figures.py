@@ -121,6 +121,7 @@ def region_figure(region: RegionGrid) -> Figure:
     ax.contourf(kp, kd, cert, levels=[0.5, 1.5], colors=["#9fd39a"], alpha=0.9)
     ax.contour(kp, kd, cert, levels=[0.5], colors=["#2e7d32"], linewidths=1.2)
     lo_p, hi_p, lo_d, hi_d = region.limits
+    lo_p, lo_d = max(lo_p, kp[0]), max(lo_d, kd[0])  # a lower limit of 0 starts at the axis
     ax.add_patch(
         matplotlib.patches.Rectangle(
             (lo_p, lo_d), hi_p - lo_p, hi_d - lo_d, fill=False, ls="--", lw=1.0, ec="0.25"

@@ -74,12 +74,21 @@ def render_html(job: JobResult, *, figures: list[dict[str, str]] | None = None) 
         {"eq": cond["eq"], "math": to_mathml(cond["latex"] or EQUATIONS.get(cond["eq"], ""), display=True)}
         for cond in ctx["derivation"]["conditions"]
     ] or [{"eq": eq, "math": to_mathml(EQUATIONS[eq], display=True)} for eq in ("41", "42", "43")]
+    errata = [
+        {
+            **e,
+            "printed_math": to_mathml(e["printed_latex"]) if e["printed_latex"] else None,
+            "derived_math": to_mathml(e["derived_latex"]) if e["derived_latex"] else None,
+        }
+        for e in ctx["derivation"]["equations"]
+    ]
     template = _environment().get_template("report.html.j2")
     return template.render(
         c=ctx,
         version=__version__,
         eq={k: to_mathml(v, display=True) for k, v in EQUATIONS.items()},
         derived_conditions=conditions,
+        errata=errata,
         run_figures=run_figs,
         region_svg=_inline_svg(region["svg"]) if region else Markup(""),
     )

@@ -162,6 +162,17 @@ magnitude. Verified: *#d.certificate.verified*.
   ..th([matrix], [what it is], [eigenvalues], [smallest], [positive definite]),
   ..d.certificate.blocks.map(b => (raw(b.name), b.description, b.eigenvalues, b.min, b.positive)).flatten(),
 )
+#if d.certificate.sdot.len() > 0 {
+  table(
+    columns: 2,
+    ..th([coefficient of $dot(s)_n^2$ in (36)/(38), $k (rho k'_F - k_I)$], [value (N/(m·s))]),
+    ..d.certificate.sdot.map(s => (s.name, s.value)).flatten(),
+  )
+}
+#if d.certificate.failures.len() > 0 [
+  #text(fill: rgb("#a31515"), weight: "bold")[Re-check failures:]
+  #for f in d.certificate.failures [- #f]
+]
 
 = Simulations
 The arm with the designed gains, contact force from the unilateral plane (8). The paper's law
