@@ -830,12 +830,11 @@ class _Record:
     t_diverged: float | None = None
 
 
-def _divergence(x: Array, xdot: Array, x_inf: Array) -> str | None:
+def _divergence(x: Array, xdot: Array, x_inf: Array) -> str:
+    """Why a sample failed the divergence test of the loops."""
     ex = x - x_inf
     d2 = float(ex @ ex)
     v2 = float(xdot @ xdot)
-    if d2 < tol.DIVERGENCE_DISTANCE**2 and v2 < tol.DIVERGENCE_SPEED**2:
-        return None
     if not (math.isfinite(d2) and math.isfinite(v2)):
         return "non-finite state"
     if d2 >= tol.DIVERGENCE_DISTANCE**2:
@@ -892,6 +891,7 @@ def _run_digital(
     f_filt: Array | None = None
     x_d = setup.x_d0 if i_switch > 0 else setup.x_d1
     rk4 = integrator == "rk4"
+    r2, v2max = tol.DIVERGENCE_DISTANCE**2, tol.DIVERGENCE_SPEED**2
 
     def accel(q: Array, qd: Array, tau: Array) -> Array:
         x, J = kin(q)
@@ -908,9 +908,9 @@ def _run_digital(
         xdot = J @ qd
         delta = float(n @ x) - c0
         f = (k * delta) * n if delta > 0.0 else zero
-        reason = _divergence(x, xdot, x_inf)
-        if reason is not None:
-            rec.diverged, rec.t_diverged = reason, t
+        ex = x - x_inf
+        if not (ex @ ex < r2 and xdot @ xdot < v2max):  # also catches NaN
+            rec.diverged, rec.t_diverged = _divergence(x, xdot, x_inf), t
             break
         fm = f if noise is None else f + noise[i]
         if alpha < 1.0:
@@ -971,6 +971,7 @@ def _run_continuous(
     rec = _Record()
     q, qd, integral = setup.q0.copy(), setup.qd0.copy(), setup.integral0.copy()
     rk4 = integrator == "rk4"
+    r2, v2max = tol.DIVERGENCE_DISTANCE**2, tol.DIVERGENCE_SPEED**2
 
     def deriv(q: Array, qd: Array, integral: Array, x_d: Array) -> tuple[Array, Array]:
         x, J = kin(q)
@@ -986,9 +987,9 @@ def _run_continuous(
         xdot = J @ qd
         delta = float(n @ x) - c0
         f = (k * delta) * n if delta > 0.0 else zero
-        reason = _divergence(x, xdot, x_inf)
-        if reason is not None:
-            rec.diverged, rec.t_diverged = reason, t
+        ex = x - x_inf
+        if not (ex @ ex < r2 and xdot @ xdot < v2max):  # also catches NaN
+            rec.diverged, rec.t_diverged = _divergence(x, xdot, x_inf), t
             break
         tau = law(q, qd, x, J, xdot, f, integral, x_d)
         rec.t.append(t)
