@@ -350,11 +350,18 @@ def compute_bounds(
     sig = np.empty(n)
     with progress_bar(n + refine_starts, f"bounds {robot.name}", show=show_progress) as bar:
         q_c = ev.ik(center, None)
-        # Solve nearest-first from the centre, seeding each point with the centre's solution.
-        for p in range(n):
-            q, B, dB, s, _ = ev.at(pts[p], q_c)
+        # Continuation: visit the points outwards from the centre and seed each IK with the
+        # solution at the nearest point already solved, so that Newton stays on the branch.
+        order = np.argsort(np.linalg.norm((pts - center) / np.where(hi > lo, hi - lo, 1.0), axis=1))
+        solved_x = np.empty((n + 1, 3))
+        solved_q = np.empty((n + 1, 3))
+        solved_x[0], solved_q[0] = center, q_c
+        for k, p in enumerate(order, start=1):
+            near = int(np.argmin(np.sum((solved_x[:k] - pts[p]) ** 2, axis=1)))
+            q, B, dB, s, _ = ev.at(pts[p], solved_q[near])
             Q[p], Bs[p], Ds[p], sig[p] = q, B, dB, s
-            if p % 64 == 63:
+            solved_x[k], solved_q[k] = pts[p], q
+            if k % 64 == 0:
                 bar.advance(64)
         bar.advance(n % 64)
         lam = np.linalg.eigvalsh(Bs)

@@ -212,3 +212,22 @@ def test_nonpositive_e_max_is_refused(e_max: float) -> None:
 def test_inverted_box_is_refused() -> None:
     with pytest.raises(SpecError, match="inverted box along x"):
         Workspace((0.5, -0.1, 0.1), (0.3, 0.1, 0.2))
+
+
+def test_default_problem_bounds_come_from_the_ur5() -> None:
+    """What ``tune`` calls: the default problem has a robot and a workspace, no raw bounds."""
+    p = default_problem()
+    assert p.bounds is None and p.robot is not None and p.robot.name == "ur5"
+    r = plant_bounds_for(p, show_progress=False)
+    assert r.kind == SAMPLED and r.robot == "ur5"
+    pb = r.to_plant_bounds()
+    assert pb.lambda_min is not None and 0 < pb.lambda_min < pb.lambda_max and pb.phi > 0
+
+
+def test_large_box_stays_on_the_elbow_up_branch() -> None:
+    robot = ur5()
+    res = compute_bounds(robot, Workspace((0.3, -0.4, -0.2), (0.6, 0.4, 0.3)), samples=128)
+    for ext in (res.lambda_min_at, res.lambda_max_at, res.phi_at, res.sigma_min_J_at):
+        q = np.array(ext.q)
+        assert robot._elbow_height(q) > 0
+        np.testing.assert_allclose(robot.fk(q), ext.x, atol=1e-9)
