@@ -103,7 +103,9 @@ def stiffness_range(stiffness: StiffnessLike) -> tuple[float, float]:
             raise SpecError("stiffness", f"expected (k_min, k_max) in N/m, got {len(vals)} values.")
         lo, hi = vals
     if not (np.isfinite(lo) and np.isfinite(hi) and lo > 0 and hi > 0):
-        raise SpecError("stiffness", f"stiffness must be positive and finite N/m, got ({lo!r}, {hi!r}).")
+        raise SpecError(
+            "stiffness", f"stiffness must be positive and finite N/m, got ({lo!r}, {hi!r})."
+        )
     if lo > hi:
         raise SpecError("stiffness", f"k_min = {lo!r} exceeds k_max = {hi!r}; swap them.")
     return lo, hi
@@ -250,9 +252,7 @@ def characteristic_polynomials(
     return normal, tangential
 
 
-def hurwitz_margin(
-    kp: Any, kd: Any, kf: Any, ki: Any, beta: Any, stiffness: Any
-) -> np.ndarray:
+def hurwitz_margin(kp: Any, kd: Any, kf: Any, ki: Any, beta: Any, stiffness: Any) -> np.ndarray:
     """Relative Routh–Hurwitz margin of the normal channel (vectorised).
 
     .. math:: m = \\frac{k_D (k_P + k'_F k) - \\beta k_I k}{k_D (k_P + k'_F k)}

@@ -1,45 +1,54 @@
-"""A less conservative certificate: a common quadratic Lyapunov function over a polytope.
+r"""A less conservative certificate: Lyapunov SDPs over the inertia/stiffness polytope.
 
 The paper fixes the shape of its Lyapunov matrix P (30) and bounds V̇ with λ_M and Φ,
 which leaves (41)–(43). For the linearised loop ``ż = F_0(B, k) z``
 (:func:`lyapforce.linear.closed_loop_matrix`) this module instead searches, by
-semidefinite programming (cvxpy + Clarabel), a *general* ``X ≻ 0`` with
+semidefinite programming (cvxpy + Clarabel), a Lyapunov matrix with
 
-.. math:: F_v^T X + X F_v \\preceq -2\\alpha X \\qquad \\text{for every vertex } v,
+.. math:: F_v^T P_v + P_v F_v \preceq -2\alpha P_v, \quad P_v \succ 0
+          \qquad \text{for every vertex } v,
 
-so that ``V = zᵀ X z`` decays at rate 2α for every inertia and stiffness of the polytope,
-even when they vary in time within it.
+two families of P being available:
 
-Why vertices suffice. ``F_0 = F_c + E_1 B^{-1} H(k)`` with ``E_1 = [I; 0; 0]`` and
-``H(k) = [-k_D I, k_P I + k'_F k n nᵀ, k_I k n] = H_0 + k H_1``. So ``F_0`` is affine in
-``(B⁻¹, k B⁻¹ n)``:
+* ``lyapunov="parameter"`` (default): ``P(B, k) = [[B, B W], [Wᵀ B, S(B, k)]]`` with a free
+  ``W`` (3x4) and ``S`` affine in the vertex parameters. Because ``F_0 = F_c + E_1 B⁻¹ H(k)``
+  (``E_1 = [I; 0; 0]``, ``H(k) = [-k_D I, k_P I + k'_F k n nᵀ, k_I k n]``), the ``B⁻¹``
+  cancels: ``P F_0 = P F_c + [I; Wᵀ] H(k)``, affine in ``(B, k)``, like (32). Both LMIs
+  are then affine in the parameters and holding at the vertices of the box implies
+  holding everywhere in it. The paper's P (30) is the member ``W = [-ρI, 0]``, so at
+  ``Φ = 0`` this certifies everything (41)–(43) certify, and more. It proves stability
+  for every *constant* B and k in the box (the linearised loop has constant B = B(x∞)).
+* ``lyapunov="common"``: one constant ``X``. It must hold at the vertices of F's own
+  polytope, so it also covers B and k varying arbitrarily in time; it is much more
+  conservative (for a wide inertia range it is typically infeasible).
 
-* ``vertices="isotropic"``: ``B = βI``. With ``μ = 1/β``, ``F_0`` is affine in
-  ``(μ, μk)``, and the image of ``[1/λ_M, 1/λ_m] × [k_min, k_max]`` under
-  ``(μ, k) ↦ (μ, μk)`` is the trapezoid ``{μ_1 <= μ <= μ_2, k_min μ <= w <= k_max μ}``, the
-  convex hull of the four images of the corners. The 4 vertices ``B ∈ {λ_m I, λ_M I}``,
-  ``k ∈ {k_min, k_max}`` therefore cover every isotropic B and k in range.
-* ``vertices="aligned"``: ``B = R diag(b_1, b_2, b_n) Rᵀ`` in the plane frame (7). Then
-  ``B⁻¹ H_1`` only involves ``μ_n = 1/b_n`` and ``F_0`` is affine in
-  ``(μ_1, μ_2, μ_n, μ_n k)``: a box times a trapezoid, 16 vertices.
-* ``vertices="full"``: any B with ``λ_m I ⪯ B ⪯ λ_M I``, in any orientation (a
-  spectrahedron, not a polytope). Write ``B⁻¹ = μ_c I + δΔ`` with ``||Δ|| <= 1``; for each
-  ``k ∈ {k_min, k_max}`` (the LMI is affine in k for fixed Δ) the robust LMI is replaced by
-  the sufficient condition of Petersen's lemma with a multiplier ``τ_k > 0``:
+Vertex sets (``vertices=``):
 
-  .. math:: \\begin{pmatrix} \\Psi_k + \\tau_k H_k^T H_k & \\delta X E_1 \\\\
-            \\delta E_1^T X & -\\tau_k I \\end{pmatrix} \\preceq 0,
-            \\quad \\Psi_k = \\mathrm{He}(X (F_c + \\mu_c E_1 H_k)) + 2\\alpha X.
+* ``"isotropic"``: ``B = βI``, β ∈ [λ_m, λ_M], k ∈ [k_min, k_max]: 4 vertices. (For the
+  common X: ``F_0`` is affine in ``(μ, μk)``, ``μ = 1/β``, and the image of the box under
+  ``(μ, k) ↦ (μ, μk)`` is the trapezoid spanned by the images of its corners.)
+* ``"aligned"``: ``B = R diag(b_1, b_2, b_n) Rᵀ`` in the plane frame (7), each ``b_i`` in
+  [λ_m, λ_M]: 16 vertices (for the common X: affine in ``(μ_1, μ_2, μ_n, μ_n k)``).
+* ``"full"``: any B with ``λ_m I ⪯ B ⪯ λ_M I`` in any orientation (a spectrahedron, not a
+  polytope), common X only. ``B⁻¹ = μ_c I + δΔ`` with ``||Δ|| <= 1``; for each
+  ``k ∈ {k_min, k_max}`` (the LMI is affine in k for fixed Δ) Petersen's lemma with a
+  multiplier ``τ_k > 0`` gives the sufficient LMI
 
-Every certificate is re-checked in numpy (eigenvalues of X and of each LMI as posed,
-evaluated from the solver's X) before ``certified`` is set. The problem is solved in
-balanced coordinates ``z = D w`` (``scipy.linalg.matrix_balance``); the certificate in
-the original coordinates is ``X_z = D⁻ᵀ X D⁻¹``.
+  .. math:: \begin{pmatrix} \Psi_k & X G & \tau_k \delta \tilde H_k^T \\
+            G^T X & -\tau_k I & 0 \\ \tau_k \delta \tilde H_k & 0 & -\tau_k I
+            \end{pmatrix} \preceq 0, \quad
+            \Psi_k = \mathrm{He}(X F_0(I/\mu_c, k)) + 2\alpha X.
+
+The SDP maximises the LMI margin γ (``LMI ⪯ -γ ||F|| I``) under ``I ⪯ P ⪯
+POLYTOPIC_COND_MAX I``, in balanced coordinates ``z = D w``
+(``scipy.linalg.matrix_balance``). Every certificate is re-checked in numpy (eigenvalues
+of each ``P_v`` and of each LMI, with ``F_v`` recomputed from eq. (27)) before
+``certified`` is set; the matrix returned is in the original coordinates.
 
 This certificate is for the linearised loop (local exponential stability at the
-equilibrium, robust to B and k in the polytope); the paper's (41)–(43) additionally
-cover the nonlinear loop over ``||e|| <= e_max`` through Φ. The fair comparison is with
-(41)–(43) at ``Φ = 0`` (:func:`lyapforce.linear.paper_certified`), and both are reported.
+equilibrium, robust to B and k in the set); the paper's (41)–(43) additionally cover the
+nonlinear loop over ``||e|| <= e_max`` through Φ. The fair comparison is with (41)–(43)
+at ``Φ = 0`` (:func:`lyapforce.linear.paper_certified`); both are reported.
 """
 
 from __future__ import annotations
@@ -296,7 +305,9 @@ class PolytopicProblem:
             self._thetas: list[tuple[float, ...]] = [() for _ in self._points]
             self.theta_names: tuple[str, ...] = ()
         else:
-            self._points = polytope_vertices(bounds, stiffness, vertices=vertices, normal=self.normal)
+            self._points = polytope_vertices(
+                bounds, stiffness, vertices=vertices, normal=self.normal
+            )
             R = self.frame
             if vertices == "isotropic":
                 self._thetas = [(float(B[0, 0]), k) for B, k in self._points]
@@ -325,7 +336,20 @@ class PolytopicProblem:
         return D, [(1.0 / D)[:, None] * F * D[None, :] for F in mats]
 
     # ------------------------------------------------------------------ construction
-    _BUILT = ("_D", "_alpha", "_margin", "_t", "_Hp", "_X", "_W", "_S", "_Ps", "_lmis", "_tau", "_problem")
+    _BUILT = (
+        "_D",
+        "_alpha",
+        "_margin",
+        "_t",
+        "_Hp",
+        "_X",
+        "_W",
+        "_S",
+        "_Ps",
+        "_lmis",
+        "_tau",
+        "_problem",
+    )
 
     def _build(self, D: np.ndarray) -> None:
         key = D.tobytes()
@@ -352,7 +376,9 @@ class PolytopicProblem:
             Ps = [X for _ in self._points]
         else:
             self._W = cp.Variable((3, 4))
-            self._S = [cp.Variable((4, 4), symmetric=True) for _ in range(len(self.theta_names) + 1)]
+            self._S = [
+                cp.Variable((4, 4), symmetric=True) for _ in range(len(self.theta_names) + 1)
+            ]
             Ps = []
             for (B, _k), theta in zip(self._points, self._thetas, strict=True):
                 Bw = d1[:, None] * B * d1[None, :]
@@ -445,7 +471,11 @@ class PolytopicProblem:
         self._margin.value = max(np.linalg.norm(F, 2) for F in Fb)
         kwargs: dict[str, Any] = {}
         if self.solver == "CLARABEL":
-            kwargs = {"tol_feas": SOLVER_FEAS_TOL, "tol_gap_abs": SOLVER_FEAS_TOL, "tol_gap_rel": SOLVER_FEAS_TOL}
+            kwargs = {
+                "tol_feas": SOLVER_FEAS_TOL,
+                "tol_gap_abs": SOLVER_FEAS_TOL,
+                "tol_gap_rel": SOLVER_FEAS_TOL,
+            }
         elif self.solver == "SCS":
             kwargs = {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iters": 20000}
         t0 = time.perf_counter()
@@ -477,7 +507,11 @@ class PolytopicProblem:
         ):
             nan = float("nan")
             return PolytopicCertificate(
-                certified=False, recheck_min_eig_P=nan, recheck_max_eig_lmi=nan, condition_number=nan, **common
+                certified=False,
+                recheck_min_eig_P=nan,
+                recheck_max_eig_lmi=nan,
+                condition_number=nan,
+                **common,
             )
         Pv = self._numeric_P(D)
         min_p, max_lmi, cond = self._recheck(Pv, Fb, a, D)
@@ -827,7 +861,9 @@ def polytopic_region(
         sdp_certified=grid(sdp),
         paper_certified=grid(pap),
         paper_certified_linear=grid(pap0),
-        sdp_only=tuple((float(KP[i, j]), float(KD[i, j])) for i, j in zip(*np.nonzero(only), strict=True)),
+        sdp_only=tuple(
+            (float(KP[i, j]), float(KD[i, j])) for i, j in zip(*np.nonzero(only), strict=True)
+        ),
         counts=counts,
         solve_time_s=total,
     )

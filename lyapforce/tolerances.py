@@ -101,3 +101,7 @@ SYNTHESIS_BISECTION_RTOL = 1e-4
 #: A designed gain within this relative distance of a limit counts as sitting on it (and a
 #: repaired gain that moved by less counts as unchanged).
 SYNTHESIS_ACTIVE_LIMIT_RTOL = 1e-5
+
+#: ``lyapforce.attraction`` searches ρ in the open window of (41)-(43) shrunk at each end
+#: by this fraction of its width (the conditions are strict).
+ATTRACTION_RHO_EDGE = 1e-3
