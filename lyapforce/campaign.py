@@ -445,6 +445,7 @@ def run_campaign(
     sample_period: float | None = None,
     uncertainty: Uncertainty | None = None,
     show_progress: bool | None = None,
+    connect_timeout: float = 10.0,
 ) -> CampaignResult:
     """Run a campaign of closed-loop simulations over sampled uncertainty.
 
@@ -478,6 +479,8 @@ def run_campaign(
         What to vary.
     show_progress : bool, optional
         Progress bar (default: when stderr is a terminal).
+    connect_timeout : float
+        Seconds to wait for the scheduler at ``scheduler``.
 
     Returns
     -------
@@ -510,7 +513,8 @@ def run_campaign(
                 results.append(run_sample(problem, gains, s, **kwargs))
                 bar.advance()
         else:
-            label, used = _run_dask(problem, gains, samples, kwargs, scheduler, int(workers), bar, results)
+            label, used = _run_dask(problem, gains, samples, kwargs, scheduler, int(workers), bar, results,
+                                    connect_timeout)
     results.sort(key=lambda r: r.sample.index)
     sim = problem.simulation
     return CampaignResult(
@@ -533,7 +537,7 @@ def run_campaign(
 
 def _run_dask(
     problem: Problem, gains: Gains, samples: list[CampaignSample], kwargs: dict[str, Any],
-    scheduler: str | None, workers: int, bar: Any, results: list[CampaignRun],
+    scheduler: str | None, workers: int, bar: Any, results: list[CampaignRun], connect_timeout: float,
 ) -> tuple[str, int]:
     try:
         from dask.distributed import Client, LocalCluster, as_completed
@@ -544,7 +548,7 @@ def _run_dask(
     cluster = None
     try:
         if scheduler is not None:
-            client = Client(scheduler, timeout="10s")
+            client = Client(scheduler, timeout=f"{float(connect_timeout)}s")
             label = scheduler
         else:
             cluster = LocalCluster(

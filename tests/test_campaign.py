@@ -1,0 +1,137 @@
+"""Campaigns: reproducible sampling, the summary's arithmetic, a small LocalCluster run."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from lyapforce import tolerances as tol
+from lyapforce.campaign import (
+    CampaignRun,
+    CampaignSample,
+    Uncertainty,
+    run_campaign,
+    run_sample,
+    sample_campaign,
+    summarize,
+)
+from lyapforce.errors import SpecError
+from lyapforce.simulate import SimulationMetrics
+from lyapforce.spec import Gains, default_problem, to_dict
+
+GAINS = Gains(kp=5000.0, kd=500.0, kf=2.0, ki=10.0)  # certified for the UR5 default
+
+
+def test_sampling_is_reproducible_and_within_ranges():
+    p = default_problem()
+    unc = Uncertainty(tilt_max_deg=4.0, payload_max=0.3)
+    a = sample_campaign(p, 50, uncertainty=unc, seed=7)
+    b = sample_campaign(p, 50, uncertainty=unc, seed=7)
+    c = sample_campaign(p, 50, uncertainty=unc, seed=8)
+    assert a == b and a != c
+    env = p.environment
+    n0 = env.n
+    for s in a:
+        assert env.stiffness_min <= s.stiffness <= env.stiffness_max
+        assert 0.0 <= s.payload <= 0.3
+        n = np.array(s.normal)
+        assert np.linalg.norm(n) == pytest.approx(1.0)
+        # The tilt recorded is the angle between the sampled and the nominal normal.
+        angle = math.degrees(math.acos(np.clip(n @ n0, -1.0, 1.0)))
+        assert angle == pytest.approx(s.tilt_deg, abs=1e-6)
+        assert s.tilt_deg <= 4.0 + 1e-12
+        lo, hi = unc.start_offset_range
+        assert lo * p.simulation.start_offset <= s.start_offset <= hi * p.simulation.start_offset
+    # log-uniform: the median of log k sits near the middle of [log kmin, log kmax]
+    logs = np.log([s.stiffness for s in sample_campaign(p, 400, seed=1)])
+    mid = 0.5 * (math.log(env.stiffness_min) + math.log(env.stiffness_max))
+    assert abs(np.median(logs) - mid) < 0.2
+
+
+def _metrics(dist: float, *, diverged: bool = False, settle: float | None = 1.0) -> SimulationMetrics:
+    return SimulationMetrics(
+        final_force_error=10 * dist, final_force_rel_error=dist, final_tangential_error=dist / 2,
+        distance_to_equilibrium=dist, force_overshoot=5.0 + dist, settling_time=settle,
+        contact_losses=int(diverged), max_penetration=0.001, in_contact_at_end=True,
+        v_nonincreasing=None, v_max_increase=None, diverged=diverged,
+        divergence_reason="x" if diverged else None, divergence_time=1.0 if diverged else None,
+        converged=not diverged and dist <= tol.FINAL_POSITION_ATOL,
+    )
+
+
+def test_summary_counts_and_worst_values():
+    s = CampaignSample(0, 1e4, 0.0, (0.0, 0.0, -1.0), 0.0, 0.02, 0.0)
+    runs = [
+        CampaignRun(s, _metrics(1e-6), True, 0.1),
+        CampaignRun(dataclass_replace(s, index=1), _metrics(0.3, diverged=True, settle=None), False, 0.1),
+        CampaignRun(dataclass_replace(s, index=2), _metrics(2e-4, settle=2.5), True, 0.1),
+        CampaignRun(dataclass_replace(s, index=3), None, False, 0.0, error="unreachable"),
+    ]
+    sm = summarize(runs)
+    assert (sm.runs, sm.successes, sm.diverged, sm.errors) == (4, 2, 1, 1)
+    assert sm.success_rate == pytest.approx(0.5)
+    assert sm.worst_distance_to_equilibrium == pytest.approx(0.3)
+    assert sm.worst_run == 1
+    assert sm.worst_settling_time == pytest.approx(2.5)
+    assert sm.unsettled == 1
+    assert sm.max_contact_losses == 1
+    assert "FINAL_POSITION_ATOL" in sm.criteria
+
+
+def dataclass_replace(obj, **kw):
+    import dataclasses
+
+    return dataclasses.replace(obj, **kw)
+
+
+def test_one_sample_runs_in_process():
+    p = default_problem()
+    s = sample_campaign(p, 1, seed=3)[0]
+    r = run_sample(p, GAINS, s, duration=3.0)
+    assert r.error is None and r.metrics is not None
+    assert r.success, r.metrics
+    assert r.metrics.distance_to_equilibrium <= tol.FINAL_POSITION_ATOL
+
+
+def test_small_campaign_on_a_local_cluster():
+    p = default_problem()
+    res = run_campaign(p, GAINS, runs=8, workers=2, duration=3.0, seed=11, show_progress=False)
+    assert res.scheduler == "LocalCluster" and res.workers == 2
+    assert [r.sample.index for r in res.runs] == list(range(8))
+    sm = res.summary
+    assert sm.runs == 8 and sm.errors == 0 and sm.diverged == 0
+    assert sm.success_rate == 1.0, sm
+    assert sm.worst_final_force_rel_error <= tol.FINAL_FORCE_RTOL
+    json.dumps(to_dict(res), allow_nan=False)
+    # Same seed in process: the same plants, the same outcomes.
+    serial = run_campaign(p, GAINS, runs=2, workers=0, duration=3.0, seed=11, show_progress=False)
+    assert serial.runs[1].sample == res.runs[1].sample
+    assert serial.runs[1].metrics.final_force_error == pytest.approx(res.runs[1].metrics.final_force_error, rel=1e-9)
+
+
+def test_diverging_gains_are_reported_not_raised():
+    bad = Gains(kp=5000.0, kd=1.0, kf=0.0, ki=100.0)
+    res = run_campaign(default_problem(), bad, runs=2, workers=0, duration=3.0, show_progress=False)
+    assert res.summary.diverged == 2 and res.summary.success_rate == 0.0
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [({"scenario": "nope"}, "scenario"), ({"controller": "nope"}, "controller"),
+     ({"workers": -1}, "workers"), ({"runs": 0}, "runs")],
+    ids=["scenario", "controller", "workers", "runs"],
+)
+def test_bad_campaign_settings(kwargs, field):
+    with pytest.raises(SpecError, match=field):
+        run_campaign(default_problem(), GAINS, **{"workers": 0, **kwargs})
+
+
+def test_unreachable_scheduler_is_a_clean_error():
+    from lyapforce.errors import SimulationError
+
+    with pytest.raises(SimulationError, match="scheduler"):
+        run_campaign(default_problem(), GAINS, runs=1, scheduler="tcp://127.0.0.1:9", show_progress=False,
+                     connect_timeout=1.0)
