@@ -61,6 +61,8 @@ __all__ = [
     "BRANCHES",
     "GRAVITY",
     "SUGGESTED_WORKSPACES",
+    "UR5_LOCK",
+    "PANDA_LOCK",
     "load_robot",
     "load_urdf",
     "ur5",
@@ -166,6 +168,7 @@ class Robot(ABC):
         self._revolute = np.asarray(revolute, dtype=bool)
         self.reference_q = np.asarray(reference_q, dtype=float).copy()
         self._seeds: dict[str, list[np.ndarray]] = {}
+        self._grid: np.ndarray | None = None
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r}, frame={self.frame!r}, joints={self.joint_names})"
@@ -346,8 +349,22 @@ class Robot(ABC):
         return q if nerr <= tol.IK_POSITION_ATOL else None
 
     def branch_seeds(self, branch: str) -> list[np.ndarray]:
-        """Starting configurations of the IK for ``branch`` (the model's reference ones first)."""
-        return [s.copy() for s in self._seeds.get(branch, [])] + [self.reference_q.copy()]
+        """Starting configurations of the IK for ``branch``.
+
+        The model's own seeds for the branch come first, then its reference configuration,
+        then a coarse 3×3×3 grid over the joint ranges (so that a URDF model without
+        hand-set seeds still finds each branch).
+        """
+        seeds = [s.copy() for s in self._seeds.get(branch, [])] + [self.reference_q.copy()]
+        if self._grid is None:
+            axes = []
+            for lo, hi in zip(self.q_lower, self.q_upper, strict=True):
+                if math.isfinite(lo) and math.isfinite(hi):
+                    axes.append(lo + (hi - lo) * np.array([0.25, 0.5, 0.75]))
+                else:
+                    axes.append(np.array([-2.0, 0.0, 2.0]))
+            self._grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+        return seeds + list(self._grid)
 
     def ik(
         self,
@@ -454,8 +471,9 @@ class PinocchioRobot(Robot):
         hi[np.abs(hi) > 1e10] = np.inf
         revolute = ["R" in model.joints[i].shortname().replace("JointModel", "") for i in range(1, 4)]
         if reference_q is None:
+            # zero when the limits allow it (URDF zero poses are usually regular), else mid-range
             mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
-            reference_q = np.clip(np.zeros(3), lo, hi) if np.all(lo <= 0) and np.all(hi >= 0) else mid
+            reference_q = np.where((lo <= 0.0) & (hi >= 0.0), 0.0, mid)
         super().__init__(
             name=name,
             frame=frame,
@@ -896,16 +914,8 @@ class PointRobot(Robot):
         # Christoffel: C_kj = Σ_i ½(∂B_kj/∂q_i + ∂B_ki/∂q_j − ∂B_ij/∂q_k) q̇_i, B diagonal.
         G = self._grad_b(np.asarray(q, dtype=float))  # G[j, i] = ∂b_j/∂q_i
         qd = np.asarray(qd, dtype=float)
-        C = np.zeros((3, 3))
-        for k in range(3):
-            for j in range(3):
-                c = 0.0
-                if k == j:
-                    c += 0.5 * G[k] @ qd  # ½ Σ_i ∂b_k/∂q_i q̇_i
-                c += 0.5 * G[k, j] * qd[k]  # ½ ∂B_kk/∂q_j q̇_k  (i = k term)
-                c -= 0.5 * G[j, k] * qd[j]  # −½ ∂B_jj/∂q_k q̇_j (i = j term)
-                C[k, j] = c
-        return C
+        # C_kj = ½ δ_kj Σ_i ∂b_k/∂q_i q̇_i + ½ ∂b_k/∂q_j q̇_k − ½ ∂b_j/∂q_k q̇_j
+        return 0.5 * np.diag(G @ qd) + 0.5 * G * qd[:, None] - 0.5 * G.T * qd[None, :]
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         return np.array([0.0, 0.0, self.gravity_mass * GRAVITY])

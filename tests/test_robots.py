@@ -97,6 +97,19 @@ def test_urdf_matches_builtin_ur5() -> None:
     assert r.joint_names == b.joint_names
 
 
+def test_urdf_without_seeds_finds_the_branch() -> None:
+    """A URDF model has no hand-set IK seeds: the generic seed grid still finds elbow up."""
+    from lyapforce.robots import PANDA_LOCK
+
+    path = example_robot_data_dir() / "panda_description" / "urdf" / "panda.urdf"
+    r = load_urdf(path, "panda_hand_tcp", list(PANDA_LOCK), list(PANDA_LOCK.values()))
+    b = panda()
+    x = np.array([0.45, 0.05, 0.12])
+    q = r.ik(x, branch="elbow_up")
+    np.testing.assert_allclose(q, b.ik(x, branch="elbow_up"), atol=1e-9)
+    np.testing.assert_allclose(r.operational(q).B, b.operational(q).B, rtol=1e-12)
+
+
 def test_puma560_matches_published_inertia_and_gravity() -> None:
     """The hand-built six-joint model reproduces the Robotics Toolbox values at q_n.
 
