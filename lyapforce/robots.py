@@ -226,6 +226,10 @@ class Robot(ABC):
             dM[k] = c + c.T
         return dJ, dM
 
+    def kinematics(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(x, J)``: operational point and translational Jacobian in one pass."""
+        return self.fk(q), self.jacobian(q)
+
     def sigma_min(self, q: np.ndarray) -> float:
         """Smallest singular value of the translational Jacobian, m/rad."""
         return float(np.linalg.svd(self.jacobian(_vec("q", q)), compute_uv=False)[-1])
@@ -325,27 +329,28 @@ class Robot(ABC):
     def _newton(self, x: np.ndarray, q0: np.ndarray) -> np.ndarray | None:
         """Damped Newton iterations on ``fk(q) = x`` from ``q0``; None if no convergence."""
         q = q0.copy()
-        err = x - self.fk(q)
+        xq, J = self.kinematics(q)
+        err = x - xq
         nerr = float(np.linalg.norm(err))
         for _ in range(_IK_MAX_ITER):
             if nerr <= tol.IK_POSITION_ATOL:
                 return q
-            J = self.jacobian(q)
             dq = np.linalg.lstsq(J, err, rcond=1e-8)[0]
             n = float(np.linalg.norm(dq))
             if n > _IK_MAX_STEP:
                 dq *= _IK_MAX_STEP / n
             step = 1.0
-            for _ls in range(12):
+            for _ls in range(12):  # backtracking: accept the first step that lowers |x - fk(q)|
                 qn = q + step * dq
-                en = x - self.fk(qn)
+                xn, Jn = self.kinematics(qn)
+                en = x - xn
                 nn = float(np.linalg.norm(en))
                 if nn < nerr:
                     break
                 step *= 0.5
             else:
                 return None
-            q, err, nerr = qn, en, nn
+            q, err, nerr, J = qn, en, nn, Jn
         return q if nerr <= tol.IK_POSITION_ATOL else None
 
     def branch_seeds(self, branch: str) -> list[np.ndarray]:
@@ -496,6 +501,11 @@ class PinocchioRobot(Robot):
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         J = self._pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, self._lwa)
         return np.array(J[:3])
+
+    def kinematics(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # computeFrameJacobian runs the forward kinematics and places the frame as well.
+        J = self._pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, self._lwa)
+        return self.data.oMf[self.frame_id].translation.copy(), np.array(J[:3])
 
     def jacobian_dot(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         pin = self._pin

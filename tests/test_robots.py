@@ -65,6 +65,10 @@ def test_builtin_loads_with_sane_numbers(robots: dict[str, Robot], name: str) ->
     # gravity pulls down: the force needed to hold the arm points up (+z)
     assert st.g[2] > 0
     assert np.allclose(r.fk(r.ik(r.fk(q), branch="any", q_guess=q)), r.fk(q), atol=1e-9)
+    q2 = q + 0.1
+    x2, J2 = r.kinematics(q2)
+    np.testing.assert_array_equal(x2, r.fk(q2))
+    np.testing.assert_array_equal(J2, r.jacobian(q2))
 
 
 def test_load_robot_dispatch_and_payload() -> None:
