@@ -440,7 +440,17 @@ class PinocchioRobot(Robot):
     seeds : dict, optional
         IK seeds per branch, e.g. ``{"elbow_up": [q0]}``.
     reference_q : (3,) array, optional
-        A configuration inside the workspace of interest (default: mid-range / zero).
+        A configuration inside the workspace of interest (default: zero where the limits
+        allow it, else mid-range).
+    description : str
+        One line saying what was locked and where the operational frame is (for reports).
+
+    Attributes
+    ----------
+    model, data : pinocchio.Model, pinocchio.Data
+        The reduced model and its work space (mutable: one robot per thread).
+    frame_id : int
+        Pinocchio index of the operational frame.
     """
 
     def __init__(

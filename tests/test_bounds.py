@@ -231,3 +231,10 @@ def test_large_box_stays_on_the_elbow_up_branch() -> None:
         q = np.array(ext.q)
         assert robot._elbow_height(q) > 0
         np.testing.assert_allclose(robot.fk(q), ext.x, atol=1e-9)
+
+
+def test_progress_bar_on_does_not_change_the_result() -> None:
+    ws = BOXES["default"]
+    a = compute_bounds(PointRobot(), ws, samples=16, show_progress=True)
+    b = compute_bounds(PointRobot(), ws, samples=16, show_progress=False)
+    assert a == b
