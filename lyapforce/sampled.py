@@ -1,0 +1,607 @@
+r"""Digital implementation: the sampled-data loop with zero-order hold.
+
+The control law (16) runs on a computer at period T: it samples ``x``, ``ẋ`` and the
+force at ``t_j = jT``, computes ``u_j`` and holds it until the next sample (ZOH),
+optionally one sample later (a one-sample computation/communication delay). The
+plant — manipulator and elastic contact — stays continuous.
+
+Linearised at the equilibrium (``ẋ = 0``, ``C = 0``, ``B = B(x∞)``, gravity compensated)
+and written in the error coordinates of (17)–(25), the plant state ``p = (ẋ, e)`` obeys
+
+.. math::
+
+    B \ddot x = w + k\,n n^T e, \qquad \dot e = -\dot x,
+
+where ``w = u - g - f_d`` is the held controller output and ``k n nᵀ e = f_d - f`` is the
+contact force error (continuous: the spring is physical). The controller computes
+
+.. math::
+
+    w_j = -k_D \dot x_j + (k_P I + k_F k\,n n^T) e_j + k_I k\, n\, σ_j,
+    \qquad σ_{j+1} = σ_j + T\, n^T e_j,
+
+the force integral by forward Euler (``σ`` is ``s_n`` of (22)); in continuous time this
+is exactly (27). The plant is discretised exactly, ``Φ = e^{A_p T}``,
+``Γ = ∫_0^T e^{A_p s} ds B_p`` (one ``scipy.linalg.expm`` of the augmented matrix), and
+
+* no delay, state ``(p, σ)`` (7): ``A_cl = [[Φ + Γ K_p, Γ K_σ], [T c_e, 1]]``;
+* one-sample delay, state ``(p, σ, w_{j-1})`` (10):
+  ``A_cl = [[Φ, 0, Γ], [T c_e, 1, 0], [K_p, K_σ, 0]]``.
+
+The loop is stable iff the spectral radius of ``A_cl`` is below 1. The verdict is taken
+over the inertia/stiffness vertices and an isotropic grid (spectral radius is not convex in
+the parameters, so the grid densifies the check; it is not a proof for the interior).
+
+Wiring into ``tune`` (for the lead). The spectral-radius condition is not convex in the
+gains, so it cannot enter tune's SDP. Use :class:`SamplePeriodConstraint` as an
+acceptance test on tune's candidates: ``c = SamplePeriodConstraint.from_problem(problem,
+T)``; after the convex solve, ``c.satisfied(gains)``; if it fails, shrink the gain limit
+that sets the limit — k_F: lower ``limits.kf.max`` to ``c.largest_kf(gains)``, the largest
+k_F meeting the T constraint with the other gains fixed — and re-solve (k_D helps: more
+damping raises T_max). ``max_sample_period(gains, ...)`` reports the limit itself.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+import scipy.linalg
+
+from .errors import SpecError
+from .linear import (
+    StiffnessLike,
+    _inertia_matrix,
+    _normal,
+    _plane_frame,
+    inertia_range,
+    stiffness_range,
+)
+from .spec import Gains, PlantBounds, Problem
+from .tolerances import SAMPLED_BISECTION_RTOL, SAMPLED_SPECTRAL_RTOL
+
+__all__ = [
+    "SampledVerdict",
+    "SamplePeriodLimit",
+    "SamplePeriodConstraint",
+    "plant_matrices",
+    "discretize",
+    "discrete_closed_loop",
+    "spectral_radius",
+    "sampled_verdict",
+    "max_sample_period",
+]
+
+
+def _period(T: Any) -> float:
+    t = float(T)
+    if not np.isfinite(t) or t <= 0:
+        raise SpecError(
+            "sample_period", f"the sample period must be a positive time in s, got {T!r}."
+        )
+    return t
+
+
+def plant_matrices(
+    B: Any, stiffness: float, normal: Any = (0.0, 0.0, 1.0)
+) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous linearised plant ``ṗ = A_p p + B_p w`` on ``p = (ẋ, e)``.
+
+    Parameters
+    ----------
+    B : float or (3, 3) array
+        Inertia at the equilibrium, kg.
+    stiffness : float
+        k, N/m.
+    normal : (3,) array
+        Unit normal n.
+
+    Returns
+    -------
+    A_p : (6, 6) ndarray
+        ``[[0, k B⁻¹ n nᵀ], [-I, 0]]``.
+    B_p : (6, 3) ndarray
+        ``[[B⁻¹], [0]]``.
+    """
+    Bm = _inertia_matrix(B)
+    n = _normal(normal, 1.0)
+    Binv = np.linalg.inv(Bm)
+    A = np.zeros((6, 6))
+    A[:3, 3:] = float(stiffness) * Binv @ np.outer(n, n)
+    A[3:, :3] = -np.eye(3)
+    Bp = np.zeros((6, 3))
+    Bp[:3] = Binv
+    return A, Bp
+
+
+def discretize(A: np.ndarray, Bp: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation: ``Φ = e^{AT}``, ``Γ = ∫₀ᵀ e^{As} ds B``.
+
+    Parameters
+    ----------
+    A : (n, n) ndarray
+        Continuous state matrix.
+    Bp : (n, m) ndarray
+        Continuous input matrix.
+    T : float
+        Sample period, s.
+
+    Returns
+    -------
+    Phi, Gamma : ndarray
+        From one ``expm`` of ``[[A, B], [0, 0]] T``.
+    """
+    n, m = Bp.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A
+    M[:n, n:] = Bp
+    E = scipy.linalg.expm(M * _period(T))
+    return E[:n, :n], E[:n, n:]
+
+
+def _controller(gains: Gains, stiffness: float, n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``w = K_p p + K_σ σ`` of the sampled law (16)."""
+    Kp = np.zeros((3, 6))
+    Kp[:, :3] = -gains.kd * np.eye(3)
+    Kp[:, 3:] = gains.kp * np.eye(3) + gains.kf * float(stiffness) * np.outer(n, n)
+    Ks = gains.ki * float(stiffness) * n.reshape(3, 1)
+    return Kp, Ks
+
+
+def discrete_closed_loop(
+    gains: Gains,
+    B: Any,
+    stiffness: float,
+    T: float,
+    *,
+    delay: bool = False,
+    normal: Any = (0.0, 0.0, 1.0),
+) -> np.ndarray:
+    """The sampled-data closed-loop matrix ``A_cl`` (module docstring).
+
+    Parameters
+    ----------
+    gains : Gains
+        Controller gains.
+    B : float or (3, 3) array
+        Inertia at the equilibrium, kg.
+    stiffness : float
+        k, N/m.
+    T : float
+        Sample period, s.
+    delay : bool
+        One-sample delay between sampling and applying the control.
+    normal : (3,) array
+        Unit normal n.
+
+    Returns
+    -------
+    ndarray
+        (7, 7) on ``(ẋ, e, σ)``, or (10, 10) on ``(ẋ, e, σ, w_{j-1})`` with ``delay``.
+    """
+    t = _period(T)
+    n = _normal(normal, 1.0)
+    A, Bp = plant_matrices(B, stiffness, n)
+    Phi, Gam = discretize(A, Bp, t)
+    Kp, Ks = _controller(gains, stiffness, n)
+    ce = np.zeros((1, 6))
+    ce[0, 3:] = n
+    if not delay:
+        top = np.hstack([Phi + Gam @ Kp, Gam @ Ks])
+        bottom = np.hstack([t * ce, np.ones((1, 1))])
+        return np.vstack([top, bottom])
+    Acl = np.zeros((10, 10))
+    Acl[:6, :6] = Phi
+    Acl[:6, 7:] = Gam
+    Acl[6, :6] = t * ce[0]
+    Acl[6, 6] = 1.0
+    Acl[7:, :6] = Kp
+    Acl[7:, 6:7] = Ks
+    return Acl
+
+
+def spectral_radius(
+    gains: Gains,
+    B: Any,
+    stiffness: float,
+    T: float,
+    *,
+    delay: bool = False,
+    normal: Any = (0.0, 0.0, 1.0),
+) -> float:
+    """Spectral radius of :func:`discrete_closed_loop` (stable iff < 1).
+
+    Parameters
+    ----------
+    gains : Gains
+        Controller gains.
+    B : float or (3, 3) array
+        Inertia, kg.
+    stiffness : float
+        k, N/m.
+    T : float
+        Sample period, s.
+    delay : bool
+        One-sample delay.
+    normal : (3,) array
+        Unit normal n.
+
+    Returns
+    -------
+    float
+    """
+    A = discrete_closed_loop(gains, B, stiffness, T, delay=delay, normal=normal)
+    return float(np.max(np.abs(np.linalg.eigvals(A))))
+
+
+def _samples(
+    bounds: PlantBounds,
+    stiffness: StiffnessLike,
+    n: np.ndarray,
+    vertices: str,
+    n_grid: int,
+) -> list[tuple[np.ndarray, float]]:
+    lam_min, lam_max, _ = inertia_range(bounds)
+    k_min, k_max = stiffness_range(stiffness)
+    g = max(int(n_grid), 2)
+    betas = np.unique(np.geomspace(lam_min, lam_max, g))
+    ks = np.unique(np.geomspace(k_min, k_max, g))
+    out = [(b * np.eye(3), float(k)) for b in betas for k in ks]
+    if vertices == "aligned":
+        R = _plane_frame(n)
+        for bits in range(1, 7):
+            d = [lam_max if (bits >> i) & 1 else lam_min for i in range(3)]
+            for k in sorted({k_min, k_max}):
+                out.append((R @ np.diag(d) @ R.T, float(k)))
+    elif vertices != "isotropic":
+        raise SpecError("vertices", f"expected 'isotropic' or 'aligned', got {vertices!r}.")
+    return out
+
+
+@dataclass(frozen=True)
+class SampledVerdict:
+    """Sampled-data stability over the inertia/stiffness samples.
+
+    Attributes
+    ----------
+    stable : bool
+        Every sample has spectral radius ``< 1 - SAMPLED_SPECTRAL_RTOL``.
+    spectral_radius : float
+        The largest spectral radius found.
+    worst_B : tuple of tuple of float
+        The inertia (kg) attaining it.
+    worst_k : float
+        The stiffness (N/m) attaining it.
+    sample_period : float
+        T, s.
+    delay : bool
+        One-sample delay modelled.
+    samples : int
+        Number of ``(B, k)`` evaluated.
+    """
+
+    stable: bool
+    spectral_radius: float
+    worst_B: tuple[tuple[float, ...], ...]
+    worst_k: float
+    sample_period: float
+    delay: bool
+    samples: int
+
+
+def sampled_verdict(
+    gains: Gains,
+    bounds: PlantBounds,
+    stiffness: StiffnessLike,
+    T: float,
+    *,
+    delay: bool = False,
+    vertices: Literal["isotropic", "aligned"] = "isotropic",
+    n_grid: int = 3,
+    normal: Any = None,
+) -> SampledVerdict:
+    """Stability of the sampled-data loop at period T over the polytope.
+
+    Parameters
+    ----------
+    gains : Gains
+        Controller gains.
+    bounds : PlantBounds
+        λ_m, λ_M (kg).
+    stiffness : Environment, (float, float) or float
+        Stiffness range, N/m.
+    T : float
+        Sample period, s.
+    delay : bool
+        Model a one-sample delay.
+    vertices : {"isotropic", "aligned"}
+        Isotropic grid only, or also the aligned anisotropic vertices.
+    n_grid : int
+        Points per axis of the geometric (β, k) grid, endpoints included (>= 2).
+    normal : (3,) array, optional
+        Plane normal; default the environment's or ``(0, 0, 1)``.
+
+    Returns
+    -------
+    SampledVerdict
+    """
+    t = _period(T)
+    n = _normal(normal, stiffness)
+    worst = (-1.0, np.eye(3), 0.0)
+    pts = _samples(bounds, stiffness, n, vertices, n_grid)
+    for B, k in pts:
+        r = spectral_radius(gains, B, k, t, delay=delay, normal=n)
+        if r > worst[0]:
+            worst = (r, B, k)
+    return SampledVerdict(
+        stable=bool(worst[0] < 1.0 - SAMPLED_SPECTRAL_RTOL),
+        spectral_radius=float(worst[0]),
+        worst_B=tuple(tuple(float(v) for v in row) for row in worst[1]),
+        worst_k=float(worst[2]),
+        sample_period=t,
+        delay=bool(delay),
+        samples=len(pts),
+    )
+
+
+@dataclass(frozen=True)
+class SamplePeriodLimit:
+    """The largest sample period keeping the sampled-data loop stable.
+
+    Attributes
+    ----------
+    max_period : float
+        T_max, s: stable for the samples at every scanned T below it (0 if not even at
+        ``t_min``).
+    inside : SampledVerdict
+        Verdict at the stable end of the final bracket.
+    outside : SampledVerdict or None
+        Verdict at the unstable end (None if stable up to ``t_max``).
+    delay : bool
+        One-sample delay modelled.
+    bracket : (float, float)
+        Final bisection bracket, s.
+    """
+
+    max_period: float
+    inside: SampledVerdict | None
+    outside: SampledVerdict | None
+    delay: bool
+    bracket: tuple[float, float]
+
+
+def max_sample_period(
+    gains: Gains,
+    bounds: PlantBounds,
+    stiffness: StiffnessLike,
+    *,
+    delay: bool = False,
+    vertices: Literal["isotropic", "aligned"] = "isotropic",
+    n_grid: int = 3,
+    normal: Any = None,
+    t_min: float = 1e-6,
+    t_max: float = 1.0,
+    rtol: float = SAMPLED_BISECTION_RTOL,
+) -> SamplePeriodLimit:
+    """The largest T for which :func:`sampled_verdict` is stable, by scan and bisection.
+
+    T is scanned upward from ``t_min`` by factors of 2 until the loop is unstable, then
+    the bracket is bisected to relative width ``rtol``. (Stability need not be monotone
+    in T; this finds the first loss of stability on the scan.)
+
+    Parameters
+    ----------
+    gains : Gains
+        Controller gains.
+    bounds : PlantBounds
+        λ_m, λ_M, kg.
+    stiffness : Environment, (float, float) or float
+        Stiffness range, N/m.
+    delay : bool
+        One-sample delay.
+    vertices : {"isotropic", "aligned"}
+        Inertia samples (see :func:`sampled_verdict`).
+    n_grid : int
+        Grid points per axis.
+    normal : (3,) array, optional
+        Plane normal.
+    t_min, t_max : float
+        Scan range, s.
+    rtol : float
+        Relative width of the final bracket.
+
+    Returns
+    -------
+    SamplePeriodLimit
+    """
+    lo_t, hi_t = _period(t_min), _period(t_max)
+    if lo_t >= hi_t:
+        raise SpecError("t_min", f"t_min = {lo_t!r} must be below t_max = {hi_t!r}.")
+
+    def verdict(t: float) -> SampledVerdict:
+        return sampled_verdict(
+            gains,
+            bounds,
+            stiffness,
+            t,
+            delay=delay,
+            vertices=vertices,
+            n_grid=n_grid,
+            normal=normal,
+        )
+
+    v = verdict(lo_t)
+    if not v.stable:
+        return SamplePeriodLimit(0.0, None, v, bool(delay), (0.0, lo_t))
+    good, good_v = lo_t, v
+    bad, bad_v = None, None
+    t = lo_t
+    while t < hi_t:
+        t = min(2.0 * t, hi_t)
+        v = verdict(t)
+        if v.stable:
+            good, good_v = t, v
+        else:
+            bad, bad_v = t, v
+            break
+    if bad is None:
+        return SamplePeriodLimit(good, good_v, None, bool(delay), (good, good))
+    while bad - good > rtol * good:
+        mid = 0.5 * (good + bad)
+        v = verdict(mid)
+        if v.stable:
+            good, good_v = mid, v
+        else:
+            bad, bad_v = mid, v
+    return SamplePeriodLimit(good, good_v, bad_v, bool(delay), (good, bad))
+
+
+@dataclass(frozen=True)
+class SamplePeriodConstraint:
+    """A sample-period requirement that ``tune`` can apply to its candidate gains.
+
+    Attributes
+    ----------
+    sample_period : float
+        T, s.
+    bounds : PlantBounds
+        λ_m, λ_M, kg.
+    stiffness : (float, float)
+        ``(k_min, k_max)``, N/m.
+    delay : bool
+        One-sample delay.
+    vertices : str
+        ``"isotropic"`` or ``"aligned"``.
+    normal : (float, float, float)
+        Plane normal.
+    """
+
+    sample_period: float
+    bounds: PlantBounds
+    stiffness: tuple[float, float]
+    delay: bool = False
+    vertices: str = "isotropic"
+    normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "sample_period", _period(self.sample_period))
+        object.__setattr__(self, "stiffness", stiffness_range(self.stiffness))
+
+    @classmethod
+    def from_problem(
+        cls, problem: Problem, bounds: PlantBounds | None = None, *, delay: bool = False
+    ) -> SamplePeriodConstraint:
+        """Build from a problem: its ``simulation.sample_period`` and environment.
+
+        Parameters
+        ----------
+        problem : Problem
+            Gives T (``simulation.sample_period``, > 0), the stiffness range and n.
+        bounds : PlantBounds, optional
+            Plant bounds; default ``problem.bounds``.
+        delay : bool
+            One-sample delay.
+
+        Returns
+        -------
+        SamplePeriodConstraint
+        """
+        b = bounds if bounds is not None else problem.bounds
+        if b is None:
+            raise SpecError("bounds", "the sample-period constraint needs plant bounds (λ_m, λ_M).")
+        T = problem.simulation.sample_period
+        if T <= 0:
+            raise SpecError(
+                "simulation.sample_period", "is 0 (continuous time): no sampled-data constraint."
+            )
+        env = problem.environment
+        return cls(T, b, (env.stiffness_min, env.stiffness_max), delay, "isotropic", env.normal)
+
+    def verdict(self, gains: Gains) -> SampledVerdict:
+        """:func:`sampled_verdict` at this constraint's T.
+
+        Parameters
+        ----------
+        gains : Gains
+            Candidate gains.
+
+        Returns
+        -------
+        SampledVerdict
+        """
+        return sampled_verdict(
+            gains,
+            self.bounds,
+            self.stiffness,
+            self.sample_period,
+            delay=self.delay,
+            vertices=self.vertices,  # type: ignore[arg-type]
+            normal=self.normal,
+        )
+
+    def margin(self, gains: Gains) -> float:
+        """``1 - spectral radius``: positive when the gains meet the constraint.
+
+        Parameters
+        ----------
+        gains : Gains
+            Candidate gains.
+
+        Returns
+        -------
+        float
+        """
+        return 1.0 - self.verdict(gains).spectral_radius
+
+    def satisfied(self, gains: Gains) -> bool:
+        """Whether the sampled-data loop is stable at T for these gains.
+
+        Parameters
+        ----------
+        gains : Gains
+            Candidate gains.
+
+        Returns
+        -------
+        bool
+        """
+        return self.verdict(gains).stable
+
+    def largest_kf(self, gains: Gains, *, rtol: float = 1e-3) -> float | None:
+        """Largest ``k_F <= gains.kf`` (others fixed) meeting the constraint, or None.
+
+        Measured on the default problem, ``k_F`` is the gain that sets T_max most
+        (T_max falls roughly like ``1/(1 + k_F)``: the contact mode
+        ``β s² + k_D s + (1 + k_F) k`` speeds up), while raising k_D *raises* T_max. So
+        lowering ``limits.kf.max`` is the natural response when tune's gains fail.
+
+        Parameters
+        ----------
+        gains : Gains
+            Candidate gains.
+        rtol : float
+            Resolution on k_F relative to ``gains.kf`` (absolute when ``gains.kf = 0``).
+
+        Returns
+        -------
+        float or None
+            ``gains.kf`` when it already satisfies the constraint; None when even
+            ``k_F = 0`` fails.
+        """
+        if self.satisfied(gains):
+            return gains.kf
+
+        def with_kf(v: float) -> Gains:
+            return Gains(gains.kp, gains.kd, v, gains.ki)
+
+        if not self.satisfied(with_kf(0.0)):
+            return None
+        lo, hi = 0.0, gains.kf
+        while hi - lo > rtol * max(gains.kf, 1.0):
+            mid = 0.5 * (lo + hi)
+            if self.satisfied(with_kf(mid)):
+                lo = mid
+            else:
+                hi = mid
+        return lo
