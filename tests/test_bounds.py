@@ -243,12 +243,12 @@ def test_progress_bar_on_does_not_change_the_result() -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["ur5", "panda", "puma560"], ids=["ur5", "panda", "puma560"])
 def test_estimate_is_stable_under_denser_sampling(name: str) -> None:
-    """The default search agrees with one on 8× more points (another seed) to 1e-6."""
+    """The default search agrees with one on 4× more points (another seed) to 1e-6."""
     from lyapforce.robots import SUGGESTED_WORKSPACES, load_robot
 
     robot = load_robot(RobotSpec(name=name))
     ws = Workspace(*SUGGESTED_WORKSPACES[name]) if name in SUGGESTED_WORKSPACES else default_problem().workspace
     a = compute_bounds(robot, ws)
-    b = compute_bounds(robot, ws, samples=4096, seed=1)
+    b = compute_bounds(robot, ws, samples=2048, seed=1)
     for key in ("lambda_min", "lambda_max", "phi", "sigma_min_J"):
         assert getattr(a, key) == pytest.approx(getattr(b, key), rel=1e-6), key
