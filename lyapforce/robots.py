@@ -674,6 +674,13 @@ def load_urdf(
     RobotModelError
         For a missing or invalid file, an unknown joint or frame (naming the valid ones),
         or a model that does not reduce to three one-DOF joints.
+
+    Notes
+    -----
+    The IK branches of :meth:`Robot.ik` are geometric: "elbow up" means the origin of the
+    third remaining joint (the elbow) lies above the line from the origin of the second
+    (the shoulder) to the operational point. This fits arms whose first joint turns about
+    the vertical; for others use ``branch="any"``.
     """
     p = Path(path)
     nm = name or p.stem

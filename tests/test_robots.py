@@ -224,6 +224,21 @@ def test_eq3b_coriolis_consistency(robots: dict[str, Robot], name: str, rng: np.
 
 
 @pytest.mark.parametrize("name", NAMES, ids=NAMES)
+def test_eq35_lagrangian_identity(robots: dict[str, Robot], name: str, rng: np.random.Generator) -> None:
+    """(C − Ḃ) ẋ = −½ ∂(ẋ^T B ẋ)/∂x, eq. (35), with Ḃ = Σ_i ẋ_i ∂B/∂x_i from dB_dx."""
+    r = robots[name]
+    q = _random_q(r, rng)
+    qd = rng.standard_normal(3)
+    st = r.operational(q, qd)
+    xd = st.J @ qd
+    D = r.dB_dx(q)
+    Bdot = np.einsum("i,ijk->jk", xd, D)
+    lhs = (st.C - Bdot) @ xd
+    rhs = -0.5 * np.einsum("j,ijk,k->i", xd, D, xd)
+    assert np.abs(lhs - rhs).max() <= 1e-9 * max(np.abs(rhs).max(), 1.0)
+
+
+@pytest.mark.parametrize("name", NAMES, ids=NAMES)
 def test_operational_model_reproduces_joint_dynamics(robots: dict[str, Robot], name: str, rng: np.random.Generator) -> None:
     """With τ = J^T u (3d), the joint-space accelerations satisfy B ẍ + C ẋ + g = u, eq. (2)."""
     r = robots[name]
