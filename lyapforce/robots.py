@@ -712,6 +712,13 @@ def ur5(frame: str = "tool0", lock_values: Sequence[float] = (0.0, 0.0, 0.0)) ->
     Locked: ``wrist_1_joint``, ``wrist_2_joint``, ``wrist_3_joint`` at ``lock_values``
     (default 0 rad). Operational point: origin of frame ``tool0``.
     Elbow up: shoulder lift negative (upper arm raised), elbow positive.
+
+    Parameters
+    ----------
+    frame : str
+        Operational frame (default ``tool0``).
+    lock_values : sequence of 3 float
+        Angles of ``wrist_1_joint``, ``wrist_2_joint``, ``wrist_3_joint``, rad.
     """
     path = example_robot_data_dir() / "ur_description" / "urdf" / "ur5_robot.urdf"
     model = _build_urdf_model(path)
@@ -740,6 +747,11 @@ def panda(frame: str = "panda_hand_tcp") -> PinocchioRobot:
     both fingers at 0 m (closed). Operational point: origin of ``panda_hand_tcp`` (between
     the fingertips). ``panda_joint4`` is limited to [−3.07, −0.07] rad, so the elbow only
     bends one way: only the ``elbow_up`` branch exists.
+
+    Parameters
+    ----------
+    frame : str
+        Operational frame (default ``panda_hand_tcp``).
     """
     path = example_robot_data_dir() / "panda_description" / "urdf" / "panda.urdf"
     model = _build_urdf_model(path)
@@ -842,6 +854,14 @@ def puma560(frame: str = "wrist_center", *, armature: bool = True) -> PinocchioR
     to link 3. Operational point: the wrist centre (origin of DH frame 4, a distance
     ``d4 = 0.4318 m`` along the forearm). Base frame: DH frame 0 at the shoulder.
     ``armature`` adds the reflected rotor inertias ``Jm G²`` (0.78, 2.32, 0.58 kg m²).
+
+    Parameters
+    ----------
+    frame : str
+        Operational frame (default ``wrist_center``; ``link1`` ... ``link6`` also exist).
+    armature : bool
+        Include the motor inertias reflected through the gears (default True, as in the
+        published model).
     """
     full = _puma560_full_model(armature=armature)
     reduced = _reduce(full, ("joint4", "joint5", "joint6"), (0.0, 0.0, 0.0), name="puma560")
