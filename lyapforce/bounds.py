@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -232,6 +233,18 @@ def phi_unit(D: np.ndarray, *, directions: int = DEFAULT_DIRECTIONS) -> tuple[np
 
 
 # --------------------------------------------------------------------------- evaluation
+class _Point(NamedTuple):
+    """What the search needs at one workspace point."""
+
+    q: np.ndarray  # joint configuration
+    B: np.ndarray  # operational inertia (3a)
+    dB: np.ndarray  # [i] = ∂B/∂x_i
+    sigma: float  # σ_min(J)
+    u: np.ndarray  # left singular vector of σ_min
+    v: np.ndarray  # right singular vector of σ_min
+    dJx: np.ndarray  # [i] = ∂J/∂x_i
+
+
 class _Evaluator:
     """Inverse kinematics + B, ∂B/∂x at points of the box, counting evaluations."""
 
@@ -250,8 +263,8 @@ class _Evaluator:
                 "(or try another --branch)."
             ) from None
 
-    def at(self, x: np.ndarray, q_guess: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(q, B, dB, sigma_min, (U, s, Vt, dJx))`` at ``x``; refuses singular points."""
+    def at(self, x: np.ndarray, q_guess: np.ndarray | None) -> _Point:
+        """The quantities at ``x`` (IK seeded with ``q_guess``); refuses singular points."""
         self.count += 1
         q = self.ik(x, q_guess)
         J, _Jinv, B, dB, dJx = self.robot._point_data(q)
@@ -262,7 +275,7 @@ class _Evaluator:
                 f"< threshold {tol.SIGMA_MIN_J_THRESHOLD:g} at x = {_fmt(tuple(x))} m, q = {_fmt(tuple(q))}; "
                 "B(x) grows without bound there. Shrink the box or move it away from that point."
             )
-        return q, B, dB, s[-1], (U, s, Vt, dJx)  # type: ignore[return-value]
+        return _Point(q, B, dB, float(s[-1]), U[:, -1], Vt[-1], dJx)
 
 
 def _structured_points(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -358,9 +371,9 @@ def compute_bounds(
         solved_x[0], solved_q[0] = center, q_c
         for k, p in enumerate(order, start=1):
             near = int(np.argmin(np.sum((solved_x[:k] - pts[p]) ** 2, axis=1)))
-            q, B, dB, s, _ = ev.at(pts[p], solved_q[near])
-            Q[p], Bs[p], Ds[p], sig[p] = q, B, dB, s
-            solved_x[k], solved_q[k] = pts[p], q
+            pt = ev.at(pts[p], solved_q[near])
+            Q[p], Bs[p], Ds[p], sig[p] = pt.q, pt.B, pt.dB, pt.sigma
+            solved_x[k], solved_q[k] = pts[p], pt.q
             if k % 64 == 0:
                 bar.advance(64)
         bar.advance(n % 64)
@@ -440,21 +453,20 @@ def _refine(
         return np.clip(x, lo, hi)
 
     def fun(z: np.ndarray) -> tuple[float, np.ndarray]:
-        x = full(z)
-        q, B, dB, s, (U, sv, Vt, dJx) = ev.at(x, state["q"])
-        state["q"] = q
+        pt = ev.at(full(z), state["q"])
+        state["q"] = pt.q
         if key == "phi":
-            val = float(phi_unit(dB)[0][0])
+            val = float(phi_unit(pt.dB)[0][0])
             return sign * val, np.zeros(int(free.sum()))  # gradient by finite differences
         if key == "sigma":
             # ∂σ_min/∂x_i = u^T (∂J/∂x_i) v for the smallest singular triple (simple σ).
-            g = np.einsum("a,iab,b->i", U[:, -1], dJx, Vt[-1])
-            val = float(sv[-1])
+            g = np.einsum("a,iab,b->i", pt.u, pt.dJx, pt.v)
+            val = pt.sigma
         else:
-            w, V = np.linalg.eigh(B)
+            w, V = np.linalg.eigh(pt.B)
             v = V[:, 0] if key == "lambda_min" else V[:, -1]
             val = float(w[0] if key == "lambda_min" else w[-1])
-            g = np.einsum("a,iab,b->i", v, dB, v)  # ∂λ/∂x_i = vᵀ D_i v (simple eigenvalue)
+            g = np.einsum("a,iab,b->i", v, pt.dB, v)  # ∂λ/∂x_i = vᵀ D_i v (simple eigenvalue)
         return sign * val, sign * (g[free] * span[free])
 
     z0 = ((x0 - lo) / span)[free]
@@ -465,14 +477,14 @@ def _refine(
     else:
         res = minimize(fun, z0, jac=True, method="L-BFGS-B", bounds=bounds, options={"maxiter": 60})
     x = full(np.clip(res.x, 0.0, 1.0))
-    q, B, dB, s, _ = ev.at(x, state["q"])
+    pt = ev.at(x, state["q"])
     if key == "phi":
-        val_arr, e = phi_unit(dB)
-        return float(val_arr[0]), x, q, e[0]
+        val_arr, e = phi_unit(pt.dB)
+        return float(val_arr[0]), x, pt.q, e[0]
     if key == "sigma":
-        return float(s), x, q, None
-    w = np.linalg.eigvalsh(B)
-    return float(w[0] if key == "lambda_min" else w[-1]), x, q, None
+        return pt.sigma, x, pt.q, None
+    w = np.linalg.eigvalsh(pt.B)
+    return float(w[0] if key == "lambda_min" else w[-1]), x, pt.q, None
 
 
 def plant_bounds_for(problem: Problem, *, show_progress: bool | None = None) -> BoundsResult:
