@@ -502,6 +502,19 @@ class PinocchioRobot(Robot):
         self._lwa = pin.LOCAL_WORLD_ALIGNED
         self._pin = pin
 
+    def __getstate__(self) -> dict:
+        # Picklable for worker processes: the model travels, the work data is rebuilt.
+        state = self.__dict__.copy()
+        for key in ("_pin", "data", "_lwa"):
+            state.pop(key, None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._pin = _pin()
+        self._lwa = self._pin.LOCAL_WORLD_ALIGNED
+        self.data = self.model.createData()
+
     # ------------------------------------------------------------------ primitives
     def fk(self, q: np.ndarray) -> np.ndarray:
         pin = self._pin

@@ -332,3 +332,14 @@ def test_inertia_blows_up_near_elbow_singularity() -> None:
     q = np.array([0.0, -0.5, res.x])
     assert r.sigma_min(q) < 1e-4
     assert np.linalg.eigvalsh(r.operational(q).B)[-1] > 1e6  # kg, against ~30 kg at regular poses
+
+
+@pytest.mark.parametrize("name", NAMES, ids=NAMES)
+def test_robots_pickle_for_worker_processes(robots: dict[str, Robot], name: str) -> None:
+    import pickle
+
+    r = robots[name]
+    r2 = pickle.loads(pickle.dumps(r.with_payload(0.5)))
+    q = r.reference_q
+    np.testing.assert_array_equal(r2.dB_dx(q), r.with_payload(0.5).dB_dx(q))
+    assert r2.frame == r.frame and r2.joint_names == r.joint_names
