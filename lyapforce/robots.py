@@ -43,7 +43,7 @@ from __future__ import annotations
 import math
 import sys
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -1048,9 +1048,6 @@ class PointRobot(Robot):
 
 
 # --------------------------------------------------------------------------- factory
-_BUILTINS: dict[str, Callable[..., Robot]] = {}
-
-
 def load_robot(spec: RobotSpec) -> Robot:
     """Build the robot a :class:`~lyapforce.spec.RobotSpec` names, with its payload.
 
@@ -1059,8 +1056,9 @@ def load_robot(spec: RobotSpec) -> Robot:
     spec : RobotSpec
         ``name`` one of ``ur5``, ``panda``, ``puma560``, ``point``, ``urdf``. For the
         built-ins ``frame`` overrides the default operational frame; for ``ur5``,
-        ``lock_values`` (three values) overrides the wrist angles. ``urdf`` needs
-        ``urdf``, ``frame`` and ``lock``.
+        ``lock = [wrist_1_joint, wrist_2_joint, wrist_3_joint]`` with three
+        ``lock_values`` sets the wrist angles (rad). ``urdf`` needs ``urdf``, ``frame``
+        and ``lock``. ``payload`` (kg) is added at the operational point.
 
     Raises
     ------
