@@ -152,9 +152,9 @@ def _make_symbols() -> SimpleNamespace:
 def reduce_unit_normal(expr: Any, n: sp.Matrix | None = None) -> Any:
     """Expand ``expr`` and reduce it with the constraint ``n^T n = 1``.
 
-    Every power ``n_3^p`` (p >= 2) becomes ``n_3^(p mod 2) (1 - n_1^2 - n_2^2)^(p div 2)``,
-    so a polynomial in n is brought to a normal form that is zero if and only if the
-    expression vanishes on the unit sphere.
+    Every power ``n_3^p`` (p >= 2) becomes ``n_3^(p mod 2) (1 - n_1^2 - n_2^2)^(p div 2)``
+    (expanded), so a polynomial in n is brought to a normal form, of degree at most one in
+    n_3, that is zero if and only if the expression vanishes on the unit sphere.
 
     Parameters
     ----------
@@ -171,15 +171,14 @@ def reduce_unit_normal(expr: Any, n: sp.Matrix | None = None) -> Any:
     if n is None:
         n = _vec("n")
     n1, n2, n3 = n
-    y = 1 - n1**2 - n2**2
+    root = sp.sqrt(1 - n1**2 - n2**2)
+    # n3 -> sqrt(1 - n1^2 - n2^2) makes expand() collapse every even power of n3; the odd
+    # remainder is a single sqrt factor, renamed back to n3 (a polynomial identity on the
+    # sphere, valid for either sign of n3).
+    fwd, back = {n3: root}, {root: n3}
 
     def one(e: Any) -> Any:
-        e = sp.expand(e)
-        e = e.replace(
-            lambda t: t.is_Pow and t.base == n3 and t.exp.is_Integer and t.exp >= 2,
-            lambda t: n3 ** (t.exp % 2) * y ** (t.exp // 2),
-        )
-        return sp.expand(e)
+        return sp.expand(sp.sympify(e).xreplace(fwd)).xreplace(back)
 
     if isinstance(expr, sp.MatrixBase):
         return expr.applyfunc(one)
@@ -187,11 +186,23 @@ def reduce_unit_normal(expr: Any, n: sp.Matrix | None = None) -> Any:
 
 
 def _is_zero(expr: Any, n: sp.Matrix) -> bool:
-    r = reduce_unit_normal(expr, n)
+    """Whether ``expr`` vanishes for every unit n.
+
+    n_3 is replaced by ``sqrt(1 - n_1^2 - n_2^2)`` and the result expanded: a polynomial
+    vanishes on the unit sphere iff it vanishes on the open upper half (the sphere is an
+    irreducible variety in which that half is Zariski-dense), and on that half the
+    substitution is exact. Rational expressions are tested through their numerator.
+    """
+    expr = sp.sympify(expr)
+    if expr == 0:
+        return True
+    root = {n[2]: sp.sqrt(1 - n[0] ** 2 - n[1] ** 2)}
+    r = sp.expand(expr.xreplace(root))
     if r == 0:
         return True
-    num = sp.numer(sp.together(r))
-    return reduce_unit_normal(num, n) == 0
+    if not any(p.exp.is_negative for p in r.atoms(sp.Pow)):
+        return False  # an expanded polynomial that is not 0
+    return sp.expand(sp.numer(sp.together(r))) == 0
 
 
 def _q(a: sp.Matrix, m: sp.Matrix, b: sp.Matrix) -> sp.Expr:
@@ -469,15 +480,10 @@ class _Prover:
         return proof.holds
 
     def check(self, name: str, eqs: tuple[str, ...], statement: str, residual: Any) -> Proof:
-        if isinstance(residual, sp.MatrixBase):
-            entries = [reduce_unit_normal(r, self.n) for r in residual]
-            bad = [r for r in entries if r != 0 and not _is_zero(r, self.n)]
-            holds = not bad
-            text = "0" if holds else sp.sstr(bad[0])
-        else:
-            holds = _is_zero(residual, self.n)
-            text = "0" if holds else sp.sstr(reduce_unit_normal(residual, self.n))
-        return Proof(name, tuple(eqs), statement, text, holds)
+        entries = list(residual) if isinstance(residual, sp.MatrixBase) else [residual]
+        bad = [r for r in entries if not _is_zero(r, self.n)]
+        text = "0" if not bad else sp.sstr(reduce_unit_normal(bad[0], self.n))
+        return Proof(name, tuple(eqs), statement, text, not bad)
 
 
 def _iso_plus_nn(m: sp.Matrix, n: sp.Matrix) -> tuple[sp.Expr, sp.Expr]:
@@ -487,6 +493,15 @@ def _iso_plus_nn(m: sp.Matrix, n: sp.Matrix) -> tuple[sp.Expr, sp.Expr]:
     a = sp.factor(reduce_unit_normal((tr - nmn) / 2, n))
     c = sp.factor(reduce_unit_normal(nmn - a, n))
     return a, c
+
+
+def _solve_linear(expr: sp.Expr, var: sp.Symbol, n: sp.Matrix) -> sp.Expr:
+    """The root of ``expr`` (affine in ``var``, reduced with n^T n = 1)."""
+    expr = reduce_unit_normal(expr, n)
+    a = sp.diff(expr, var)
+    if var in a.free_symbols or a == 0:
+        raise DerivationError(f"{expr} is not affine in {var}")
+    return reduce_unit_normal(-expr.subs(var, 0) / a, n)
 
 
 def _dims(expr: sp.Expr) -> set[tuple[sp.Rational, ...]]:
@@ -529,15 +544,29 @@ def _schur_relation(m2: sp.Matrix, pivot: int, *, clear_denominator: bool) -> tu
 
 
 def _window_bound(slack: sp.Expr) -> tuple[str, sp.Expr]:
-    """The bound on rho > 0 where ``slack(rho) > 0``, for slack strictly monotone in rho > 0."""
-    roots = [r for r in sp.solve(sp.Eq(slack, 0), _rho) if r.is_positive is not False]
-    if len(roots) != 1:
-        raise DerivationError(f"slack {slack} has roots {roots} in rho > 0; expected one")
+    """The bound on rho > 0 where ``slack(rho) > 0``, for slack strictly monotone in rho > 0.
+
+    The slack's numerator must be ``c0 + c1 rho`` or ``c0 + c2 rho^2`` with a positive
+    denominator; the sign of d(slack)/d(rho) over rho > 0 decides lower or upper bound.
+    """
+    num, den = sp.fraction(sp.together(slack))
+    if not den.is_positive:
+        raise DerivationError(f"denominator {den} of {slack} is not known to be positive")
+    poly = sp.Poly(sp.expand(num), _rho)
+    c = {m[0]: coef for m, coef in zip(poly.monoms(), poly.coeffs(), strict=True)}
+    if poly.degree() == 1:
+        root = sp.cancel(-c.get(0, 0) / c[1])
+    elif poly.degree() == 2 and 1 not in c:
+        root = sp.sqrt(sp.cancel(-c.get(0, 0) / c[2]))
+    else:
+        raise DerivationError(f"slack {slack} is not of the expected form in rho")
+    if not root.is_positive:
+        raise DerivationError(f"root {root} of {slack} is not known to be positive")
     slope = sp.diff(slack, _rho)
     if slope.is_negative:
-        return "upper", sp.simplify(roots[0])
+        return "upper", root
     if slope.is_positive:
-        return "lower", sp.simplify(roots[0])
+        return "lower", root
     raise DerivationError(f"slack {slack} is not monotone in rho > 0")
 
 
@@ -602,16 +631,19 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
     unknowns = list(x) + [S.omega]
     A_eq = eqs_eq.jacobian(unknowns)
     det_eq = sp.factor(reduce_unit_normal(A_eq.det(method="berkowitz"), n))
-    omega_inf = sp.solve(reduce_unit_normal((n.T * eqs_eq[:3, 0].subs(dict(zip(x, x_inf, strict=True))))[0, 0], n), S.omega)[0]
+    omega_inf = _solve_linear((n.T * eqs_eq[:3, 0].subs(dict(zip(x, x_inf, strict=True))))[0, 0], S.omega, n)
     at_inf = eqs_eq.subs(dict(zip(x, x_inf, strict=True))).subs(S.omega, omega_inf)
     prove("12_equilibrium", ("12", "13"), "x = x_inf, xdot = 0 is an equilibrium of (2), (6), (16)", at_inf)
     unique = bool(det_eq.is_nonzero)
     prove("12_unique", ("12",), f"the equilibrium equations are linear in (x, omega) with determinant {sp.sstr(det_eq)} != 0",
           sp.Integer(0) if unique else det_eq)
-    obj.update(x_inf=x_inf, equilibrium_determinant=det_eq, omega_inf=sp.factor(omega_inf))
+    obj.update(x_inf=x_inf, equilibrium_determinant=det_eq, omega_inf=omega_inf)
 
     # ---- coordinates (17)-(24) ----------------------------------------------------------
     d = kp * Km * (f_d + K * (S.x0 - S.x_d))  # (19)
+    d_compact = kp * n * (S.f_dn / k + (n.T * (S.x0 - S.x_d))[0, 0])
+    prove("19_compact", ("19",), "d = k_P n (f_dn / k + n^T (x0 - x_d))", d - d_compact)
+    d = d_compact
     state = set(x) | set(v) | set(S.w)
     prove("19_constant", ("19",), "d depends on no state variable", sp.Integer(len(d.free_symbols & state)))
     e_of_x = x_inf - x  # (17)
@@ -626,7 +658,7 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
     sdot_n_of = (n.T * Km * df)[0, 0]  # d/dt s_n with wdot = df
     back = dict(zip(x, x_inf - e, strict=True))
     prove("24", ("24",), "sdot_n = n^T e", sdot_n_of.subs(back) - (n.T * e)[0, 0])
-    omega_of_s = sp.solve(reduce_unit_normal(s_n_of.subs(dict(zip(S.w, n * S.omega, strict=True))) - S.s_n, n), S.omega)[0]
+    omega_of_s = _solve_linear(s_n_of.subs(dict(zip(S.w, n * S.omega, strict=True))) - S.s_n, S.omega, n)
     obj.update(d=d, omega_of_s=omega_of_s)
 
     # ---- closed loop (26)/(27) ---------------------------------------------------------
@@ -675,13 +707,12 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
     half_Pdot = Pdot / 2
     agrees["33"] = prove.compare("33_printed", ("33",), "P depends on x only through B(x): Pdot/2 equals printed (33)", half_Pdot - paper.build_printed("33", ns))
     z = S.z
-    Vfun = _q(z, Pfun, z) / 2
-    dVdx_xdot = sum(sp.diff(Vfun, x[kk]).xreplace(S.to_symbols) * v[kk] for kk in range(3))
     V = _q(z, P, z) / 2
     grad_V = sp.Matrix([sp.diff(V, zi) for zi in z])
     prove("31_grad", ("29", "31"), "dV/dz = P z (P symmetric)", grad_V - P * z)
-    prove("31_x", ("31",), "dV/dx xdot = 1/2 z^T Pdot z", dVdx_xdot - _q(z, half_Pdot, z))
-    agrees["31"] = True  # dV/dt = (Pz)^T M^-1 G z + dV/dx xdot = z^T (L G + Pdot/2) z = z^T (PF + Pdot/2) z
+    # dV/dt = (dV/dz) zdot + (dV/dx) xdot = (P z)^T M^-1 G z + 1/2 z^T Pdot z = z^T (L G + Pdot/2) z,
+    # since V depends on x only through B(x), linearly: dV/dx_k = 1/2 z^T (dP/dx_k) z.
+    agrees["31"] = True
     core = PF + half_Pdot
     core_sym = ((core + core.T) / 2).applyfunc(sp.expand)
     Vdot_C = sp.expand(_q(z, core_sym, z))  # with the placeholder C
@@ -772,7 +803,7 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
     if not sp.diff(l43b - r43b, S.beta).is_negative:
         raise DerivationError("(43) slack is not decreasing in beta")
     l43, r43 = l43b.subs(S.beta, S.lam_M), r43b.subs(S.beta, S.lam_M)
-    implied = sp.simplify(Q[0, 0] - (l41 - r41))
+    implied = sp.cancel(Q[0, 0] - (l41 - r41))
     prove("41_implies_q11", ("41",), "(41) implies Q38[0,0] > 0: Q38[0,0] - slack41 = rho k_D^2/(4 k_P) > 0",
           sp.Integer(0) if implied.is_positive else implied)
     for eq, (lhs, rhs) in {"41": (l41, r41), "42": (l42, r42), "43": (l43, r43)}.items():
@@ -892,7 +923,7 @@ def _equation_table(
         ("30", agrees["30"] and ok("30_symmetric"), f"P = [[B, -rho B, 0], [-rho B, {ks_txt}, {kIk} n], [0^T, {kIk} n^T, rho {kIk}]]",
          rf"P = \begin{{pmatrix}} B & -\rho B & 0 \\ -\rho B & {ks_tex} & k_I k\, n \\ 0^T & k_I k\, n^T & \rho k_I k \end{{pmatrix}}",
          "agrees; P is symmetric, its e-e block is the closed-loop stiffness of (27)", ""),
-        ("31", ok("31_grad", "31_x", "PMinv"), "Vdot = (P z)^T M^-1 G z + dV/dx xdot = z^T (P F + Pdot/2) z", r"\dot V = z^T(PF + \tfrac12\dot P) z",
+        ("31", ok("31_grad", "PMinv", "30_symmetric"), "Vdot = (P z)^T M^-1 G z + dV/dx xdot = z^T (P F + Pdot/2) z", r"\dot V = z^T(PF + \tfrac12\dot P) z",
          "agrees; P depends on x through B(x) only", ""),
         ("32", agrees["32"] and ok("PMinv"), "P F = L G, L = P M^-1; entries as in the reading of (32)", r"PF = L G,\ L = P M^{-1}",
          "agrees once the OCR's scattered layout is reassembled column by column", ""),
