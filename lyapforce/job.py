@@ -228,6 +228,8 @@ class DesignSummary:
         The factor the design was required to reach.
     decay_rate : float, optional
         Worst-case decay rate of the linearised closed loop, 1/s (sampled).
+    force_rate : float, optional
+        ω = k_I/(1 + k_F), 1/s: the speed of the force loop in stiff contact.
     objective : str
         What ``tune`` maximised, under which constraints.
     active_limits : tuple of str
@@ -247,6 +249,7 @@ class DesignSummary:
     robustness: float | None = None
     robustness_min: float = 1.0
     decay_rate: float | None = None
+    force_rate: float | None = None
     objective: str = ""
     active_limits: tuple[str, ...] = ()
     solver: str = ""
@@ -676,66 +679,59 @@ def _describe_block(name: str) -> str:
 
 def _design_stage(problem: Problem, pb: Any, notes: list[str]) -> tuple[Any, DesignSummary]:
     """Stage 3: gains (tuned, or the problem's) and their check: window, slacks, margins."""
-    from .conditions import check
+    import warnings
+
+    from .conditions import check, linearized_decay_rate
 
     stiffness = _stiffness(problem)
-    tuned = None
     if problem.gains is not None:
-        gains, origin = problem.gains, "given in the problem file"
-        rho = problem.design.rho
+        gains = problem.gains
+        chk = check(gains, pb, rho=problem.design.rho, stiffness=stiffness)
+        decay = linearized_decay_rate(gains, pb, stiffness).rate
+        origin = "given in the problem file"
+        objective = "none: the gains were given in the problem file, not designed"
+        active: tuple[str, ...] = ()
+        solver = ""
     else:
-        import warnings
-
         from .synthesis import tune
 
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             tuned = tune(pb, problem.limits, stiffness=stiffness, design=problem.design)
         notes.extend(f"tune: {w.message}" for w in caught)
-        gains, origin = tuned.gains, "tuned by lyapforce.synthesis.tune"
-        rho = _get(tuned, "rho", default=None)
-    chk = check(gains, pb, rho=rho, stiffness=stiffness)
-    conditions = []
-    for eq, cr in sorted(dict(_get(chk, "conditions", default={}) or {}).items()):
-        conditions.append(
-            ConditionRow(
-                eq=str(eq),
-                holds=bool(_get(cr, "holds")),
-                slack=float(_get(cr, "slack")),
-                relative_slack=_opt_float(_get(cr, "relative_slack", default=None)),
-            )
+        gains, chk = tuned.gains, tuned.check
+        decay = tuned.decay_rate.rate
+        origin = "tuned by lyapforce.synthesis.tune"
+        objective = str(tuned.objective)
+        active = tuple(str(a) for a in tuned.active_limits)
+        st = tuned.stats
+        solver = (
+            f"{st.solver}, status {st.status}; {st.solves} SDP solves "
+            f"({st.inaccurate} inaccurate, {st.failures} failed) in {st.wall_time:.2g} s"
         )
-    margins = _get(chk, "margins", default=None)
-    interval = _get(chk, "rho_interval", default=None)
-    src = tuned if tuned is not None else chk
-    active = _get(tuned, "active_limits", "active", default=()) if tuned is not None else ()
-    status = _get(tuned, "status", default="") if tuned is not None else ""
-    solver = _get(tuned, "solver", default="") if tuned is not None else ""
-    decay = _get(src, "decay_rate", "linearized_decay_rate", default=None)
-    decay = _get(decay, "rate", default=decay)
-    if decay is None:
-        from .conditions import linearized_decay_rate
-
-        decay = linearized_decay_rate(gains, pb, stiffness).rate
-    reason = str(_get(chk, "reason", default="") or "")
-    if reason:
-        notes.append(f"check: {reason}")
+    if chk.reason:
+        notes.append(f"check: {chk.reason}")
+    conditions = tuple(
+        ConditionRow(eq=str(eq), holds=bool(cr.holds), slack=float(cr.slack), relative_slack=_opt_float(cr.relative_slack))
+        for eq, cr in sorted(chk.conditions.items())
+    )
+    interval = chk.rho_interval
     summary = DesignSummary(
         gains=gains,
         origin=origin,
-        certified=bool(_get(chk, "certified")),
-        rho=_opt_float(_get(chk, "rho", default=None)),
+        certified=bool(chk.certified),
+        rho=_opt_float(chk.rho),
         rho_interval=None if interval is None else (float(interval[0]), float(interval[1])),
-        conditions=tuple(conditions),
-        dissipation_margin=_opt_float(_get(margins, "dissipation", default=None)),
-        dissipation_scaled=_opt_float(_get(margins, "dissipation_scaled", default=None)),
-        robustness=_opt_float(_get(margins, "robustness", default=None)),
+        conditions=conditions,
+        dissipation_margin=_opt_float(chk.margins.dissipation),
+        dissipation_scaled=_opt_float(chk.margins.dissipation_scaled),
+        robustness=_opt_float(chk.margins.robustness),
         robustness_min=float(problem.design.robustness_min),
         decay_rate=_opt_float(decay),
-        objective=str(_get(tuned, "objective", default="")) if tuned is not None
-        else "none: the gains were given in the problem file, not designed",
-        active_limits=tuple(str(a) for a in (active or ())),
-        solver=" ".join(str(s) for s in (solver, status) if s),
+        force_rate=float(gains.ki / (1.0 + gains.kf)),
+        objective=objective,
+        active_limits=active,
+        solver=solver,
     )
     return chk, summary
 

@@ -264,8 +264,10 @@ def build_context(job: JobResult) -> dict[str, Any]:
             ],
             "margins": [
                 {"name": "dissipation margin μ (smallest eigenvalue of Q38 at ρ; mixed units)", "value": fmt(d.dissipation_margin)},
+                {"name": "dissipation margin in (ẋ, ρe) coordinates (N·s/m)", "value": fmt(d.dissipation_scaled)},
                 {"name": "robustness factor γ* (λ_M and Φ may both grow by this factor)", "value": fmt(d.robustness)},
                 {"name": "required robustness factor γ_min", "value": fmt(d.robustness_min)},
+                {"name": "force-loop rate ω = k_I/(1 + k_F) (1/s)", "value": fmt(d.force_rate)},
                 {"name": "worst-case decay rate of the linearised loop (1/s, sampled)", "value": fmt(d.decay_rate)},
             ],
             "objective": d.objective,

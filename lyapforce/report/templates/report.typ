@@ -122,12 +122,13 @@ The bound of $-dot(V)$ in (38) for the $(dot(x), e)$ block:
 
 *The printed equations against the derivation (#d.derivation.errata errata)*
 #table(
-  columns: (auto, auto, 1fr, 1fr, 1.3fr, 1fr),
-  ..th([eq.], [verdict], [printed], [derived], [note], [assumption]),
+  columns: (auto, auto, 1.6fr, 1fr),
+  ..th([eq.], [verdict], [printed / derived], [note]),
   ..d.derivation.equations.map(e => (
     [(#e.eq)],
     if e.agrees { e.verdict } else { text(fill: rgb("#a31515"), weight: "bold", e.verdict) },
-    raw(e.printed), raw(e.derived), e.note, e.assumption,
+    [#text(fill: luma(100))[printed:] #raw(e.printed) \ #text(fill: luma(100))[derived:] #raw(e.derived)],
+    if e.assumption == "" [#e.note] else [#e.note \ #text(fill: luma(100))[assumption: #e.assumption]],
   )).flatten(),
 )
 
