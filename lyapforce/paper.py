@@ -27,7 +27,10 @@ from typing import Any
 
 import sympy as sp
 
-__all__ = ["PrintedEquation", "PRINTED", "printed", "build_printed"]
+__all__ = ["PrintedEquation", "PRINTED", "LEGIBLE_38", "printed", "build_printed"]
+
+#: Builder of the two legible entries of the garbled 2x2 matrix in (38).
+LEGIBLE_38: Callable[[Any], tuple[sp.Expr, sp.Expr]]
 
 
 @dataclass(frozen=True)
@@ -163,6 +166,17 @@ def _b36(ns: Any) -> sp.Expr:
 def _b38_tail(ns: Any) -> sp.Expr:
     """The legible tail of (38): the s_n^2 term (the 2x2 matrix before it is garbled)."""
     return -ns.k * (ns.rho * (1 + ns.kf) - ns.ki) * ns.s_n**2
+
+
+def _b38_entries(ns: Any) -> tuple[sp.Expr, sp.Expr]:
+    """The two legible entries of the garbled matrix of (38) (scalar factors of I).
+
+    Parameters
+    ----------
+    ns : object
+        Symbol namespace (see the module docstring).
+    """
+    return ns.kd - ns.rho * ns.lam_M - ns.rho * ns.phi / 2, -(ns.rho * ns.kd / 2)
 
 
 def _b39(ns: Any) -> sp.Expr:
@@ -381,6 +395,9 @@ PRINTED: dict[str, PrintedEquation] = {
         ),
     )
 }
+
+
+LEGIBLE_38 = _b38_entries
 
 
 def printed(eq: str) -> PrintedEquation:

@@ -756,9 +756,14 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
           "-(xdot, e)^T (Q38 (x) I) (xdot, e) - k(rho k'_F - k_I) sdot_n^2",
           bound + _q(wv, sp.kronecker_product(Q, I3), wv) + sdot_coef * S.sdot_n**2)
     tail_printed = paper.build_printed("38", ns)
-    agrees["38"] = bool(sp.expand(tail_printed.subs(S.s_n, S.sdot_n) + sdot_coef * S.sdot_n**2) == 0) and bool(
-        sp.expand(tail_printed + sdot_coef * S.sdot_n**2) == 0
-    )
+    # the print's tail has s_n^2 where the derivation has sdot_n^2: compare as printed
+    agrees["38"] = prove.compare("38_tail_printed", ("38",), "the tail of (38) equals printed", tail_printed + sdot_coef * S.sdot_n**2)
+    prove.compare("38_tail_read_sdot", ("38",), "the tail of (38), s_n read as sdot_n, equals printed",
+                  tail_printed.subs(S.s_n, S.sdot_n) + sdot_coef * S.sdot_n**2)
+    q00, q01 = paper.LEGIBLE_38(ns)
+    legible = prove.compare("38_legible_entries", ("38",), "the two legible entries of the garbled matrix are Q38[0,0], Q38[0,1]",
+                            sp.Matrix([q00 - Q[0, 0], q01 - Q[0, 1]]))
+    agrees["38"] = agrees["38"] and legible
     obj.update(Vdot_38_bound=bound, Q38_full=sp.kronecker_product(Q, I3))
 
     # ---- V (39), (40) -------------------------------------------------------------------
@@ -895,7 +900,7 @@ def _equation_table(
     min_eig = float(np.linalg.eigvalsh(np.array(P40_xe.subs(wit).tolist(), dtype=float)).min())
     rows: list[tuple[str, bool, str, str, str, str]] = [
         ("12", ok("12_compact", "12_equilibrium", "12_unique"),
-         f"x_inf = {s(obj['x_inf'].T)}^T = n f_dn/k + n n^T x0 + (I - n n^T) x_d", r"x_\infty = \frac{f_{dn}}{k} n + n n^T x_0 + (I - n n^T) x_d",
+         "x_inf = n f_dn/k + n n^T x0 + (I - n n^T) x_d (K^- = n n^T / k)", r"x_\infty = \frac{f_{dn}}{k} n + n n^T x_0 + (I - n n^T) x_d",
          f"agrees reading the OCR's K^-1 as the generalised inverse K^-; the equilibrium is unique (determinant {s(det_eq)})", _A_CONTACT),
         ("13", ok("13"), "K (x_inf - x0) - f_d = 0", r"K(x_\infty - x_0) = f_d", "agrees", ""),
         ("14", ok("14_ginv", "14_R"), "K^- = n n^T / k with K K^- K = K", r"K^- = \tfrac{1}{k} n n^T", "agrees: a generalised inverse (K has rank 1)", ""),
@@ -904,7 +909,7 @@ def _equation_table(
          "input: the control law, used as given with f_d = f_dn n in R(K)", ""),
         ("17", True, "e = x_inf - x", r"e = x_\infty - x", "definition", ""),
         ("18", ok("18a", "18b"), "e = (I - K^- K) dx + K^- df = dx + d/k_P", r"e = (I - K^-K)\Delta x + K^-\Delta f = \Delta x + K_P^{-1} d", "agrees (both equalities)", ""),
-        ("19", ok("19_constant"), f"d = {s(obj['d'].T)}^T (no state variable)", r"d = K_P K^-(f_d + K(x_0 - x_d))", "agrees: d is constant", ""),
+        ("19", ok("19_constant"), "d = k_P n (f_dn/k + n^T (x0 - x_d)), free of x, xdot and the integral", r"d = K_P K^-(f_d + K(x_0 - x_d))", "agrees: d is constant", ""),
         ("20", ok("20"), "K^- K e = K^- df", r"K^- K e = K^- \Delta f", "agrees", ""),
         ("21", ok("21"), "edot = -xdot", r"\dot e = -\dot x", "agrees", ""),
         ("22", ok("df_along_n"), "s = R^T (K^- w - K_I^-1 K^- d), w = int_0^t df = n omega", r"s = R^T(K^- w - K_I^{-1} K^- d)", "definition; the force error lies along n", _A_W0),

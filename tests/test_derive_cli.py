@@ -1,0 +1,79 @@
+"""``lyapforce derive``: text table, ``--latex``, the ``--json`` schema, usage errors."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from lyapforce.cli import app
+
+runner = CliRunner()
+ALL_EQS = [str(i) for i in range(12, 44)]
+
+
+@pytest.fixture(scope="module")
+def doc() -> dict:
+    result = runner.invoke(app, ["derive", "--json"])
+    assert result.exit_code == 0, result.output
+    return json.loads(result.stdout)
+
+
+def test_json_lists_every_equation_with_a_verdict(doc):
+    assert [e["eq"] for e in doc["equations"]] == ALL_EQS
+    for e in doc["equations"]:
+        assert set(e) >= {"eq", "agrees", "printed", "derived", "note", "assumption"}
+        assert isinstance(e["agrees"], bool)
+        assert all(isinstance(e[k], str) for k in ("printed", "derived", "note", "assumption"))
+        assert e["printed"] and e["derived"] and e["note"]
+
+
+def test_json_conditions_and_window(doc):
+    conds = doc["conditions"]
+    assert set(conds) == {"41", "42", "43", "rho_window"}
+    for eq in ("41", "42", "43"):
+        assert set(conds[eq]) >= {"derived", "printed", "agrees"}
+        assert " > " in conds[eq]["derived"]
+    assert conds["41"]["agrees"] and conds["42"]["agrees"] and not conds["43"]["agrees"]
+    assert conds["43"]["derived"] == "k_P > lambda_M*rho**2"
+    assert conds["43"]["dimensionally_consistent"] == {"derived": True, "printed": False}
+    window = conds["rho_window"]
+    assert set(window["lower"]) == {"42"} and set(window["upper"]) == {"41", "43"}
+
+
+@pytest.mark.parametrize(("eq", "agrees"), [("27", True), ("36", False), ("38", False), ("39", False), ("40", True), ("43", False)],
+                         ids=lambda v: str(v))
+def test_json_verdicts(doc, eq, agrees):
+    by_eq = {e["eq"]: e for e in doc["equations"]}
+    assert by_eq[eq]["agrees"] is agrees
+
+
+def test_json_every_proof_holds(doc):
+    assert doc["all_proofs_hold"] is True
+    assert doc["proofs"] and all(p["holds"] and p["residual"] == "0" for p in doc["proofs"])
+
+
+def test_text_table():
+    result = runner.invoke(app, ["derive"])
+    assert result.exit_code == 0, result.output
+    out = result.stdout
+    assert "errata" in out and "DIFFERS" in out
+    assert "(43) k_P > lambda_M*rho**2" in out
+    for eq in ALL_EQS:
+        assert f"({eq})" in out
+
+
+def test_latex():
+    result = runner.invoke(app, ["derive", "--latex"])
+    assert result.exit_code == 0, result.output
+    out = result.stdout
+    assert out.count(r"\begin{align}") == 1 and out.count(r"\end{longtable}") == 1
+    assert r"\tag{43}" in out and r"k_{P} > \lambda_{M} \rho^{2}" in out
+
+
+def test_latex_and_json_together_is_a_usage_error():
+    result = runner.invoke(app, ["derive", "--latex", "--json"])
+    assert result.exit_code == 2
+    assert "exclusive" in result.output
+    assert "Traceback" not in result.output
