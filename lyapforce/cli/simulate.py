@@ -1,10 +1,175 @@
-"""``lyapforce simulate``: not implemented yet (placeholder so the CLI assembles)."""
+"""``lyapforce simulate``: one closed-loop run of a problem, printed or as JSON.
+
+A thin layer over :func:`lyapforce.simulate.simulate`. Gains: the ``--kp --kd --kf
+--ki`` flags override the problem's ``[gains]`` (a partial set replaces only the gains
+given), which override gains tuned for the problem by :func:`lyapforce.synthesis.tune`.
+"""
 
 from __future__ import annotations
 
+import dataclasses
+from pathlib import Path
+from typing import Annotated, Any
+
 import typer
+
+from ..spec import Gains, Problem
+from ._common import emit_json, guarded, load_problem_arg
+
+__all__ = ["register", "resolve_gains", "GAIN_FLAG_HELP"]
+
+GAIN_FLAG_HELP = {
+    "kp": "Position gain k_P, N/m (overrides the problem's [gains] / tuned gains).",
+    "kd": "Damping k_D, N s/m.",
+    "kf": "Proportional force gain k_F (dimensionless).",
+    "ki": "Integral force gain k_I, 1/s.",
+}
+
+
+def resolve_gains(problem: Problem, flags: dict[str, float | None], *, show_progress: bool | None = None) -> Any:
+    """The :class:`lyapforce.simulate.GainChoice` for a run: flags > ``[gains]`` > tuned.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    flags : dict
+        ``{"kp": value or None, ...}`` from the command line.
+    show_progress : bool, optional
+        Progress bar of the bounds computation.
+    """
+    from ..simulate import choose_gains
+
+    given = {k: float(v) for k, v in flags.items() if v is not None}
+    if len(given) == 4:
+        return choose_gains(problem, Gains(**given), show_progress=show_progress)
+    base = choose_gains(problem, show_progress=show_progress)
+    if not given:
+        return base
+    gains = dataclasses.replace(base.gains, **given)
+    return choose_gains(problem, gains, bounds=base.bounds)
+
+
+def _fmt_vec(v: Any) -> str:
+    return "[" + ", ".join(f"{float(x):.6g}" for x in v) + "]"
+
+
+def _fmt(v: Any, unit: str = "") -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.4g}{(' ' + unit) if unit else ''}"
+    return f"{v}{(' ' + unit) if unit else ''}"
+
+
+def print_summary(summary: Any, choice: Any) -> None:
+    """Print a run's summary as aligned text.
+
+    Parameters
+    ----------
+    summary : SimulationSummary
+        The run.
+    choice : GainChoice
+        Where the gains came from.
+    """
+    g = summary.gains
+    m = summary.metrics
+    cert = "certified" if choice.certified else "NOT certified"
+    lines = [
+        f"{summary.scenario} scenario, {summary.controller} controller, robot {summary.robot}, "
+        f"k = {summary.stiffness:g} N/m, T = {summary.sample_period:g} s ({summary.integrator})",
+        f"gains ({choice.source}, {cert}): k_P = {g.kp:g} N/m, k_D = {g.kd:g} N s/m, "
+        f"k_F = {g.kf:g}, k_I = {g.ki:g} 1/s; rho = {_fmt(summary.rho, '1/s')}",
+        f"predicted x_inf (12)   {_fmt_vec(summary.x_inf)} m",
+        f"final x                {_fmt_vec(summary.x_final)} m",
+        f"f_d = f_inf (13)       {_fmt_vec(summary.f_inf)} N",
+        f"final f                {_fmt_vec(summary.f_final)} N",
+    ]
+    rows = [
+        ("final force error", _fmt(m.final_force_error, "N")),
+        ("final tangential error", _fmt(m.final_tangential_error, "m")),
+        ("distance to x_inf", _fmt(m.distance_to_equilibrium, "m")),
+        ("force overshoot", _fmt(m.force_overshoot, "N")),
+        ("settling time", _fmt(m.settling_time, "s")),
+        ("contact losses", _fmt(m.contact_losses)),
+        ("largest penetration", _fmt(m.max_penetration, "m")),
+        ("V non-increasing", _fmt(m.v_nonincreasing) if m.v_nonincreasing is not None else "n/a"),
+        ("converged", _fmt(m.converged)),
+        ("diverged", f"yes, at t = {m.divergence_time:.4g} s: {m.divergence_reason}" if m.diverged else "no"),
+        ("simulated / wall time", f"{summary.duration:.4g} s / {summary.wall_time:.3g} s"),
+    ]
+    width = max(len(r[0]) for r in rows)
+    lines += [f"{name.ljust(width)}  {value}" for name, value in rows]
+    if choice.note:
+        lines.append(f"note: {choice.note}")
+    typer.echo("\n".join(lines))
 
 
 def register(app: typer.Typer) -> None:
-    """Add the ``simulate`` command to ``app`` (nothing yet)."""
-    return None
+    """Add the ``simulate`` command to ``app``.
+
+    Parameters
+    ----------
+    app : typer.Typer
+        The CLI application.
+    """
+
+    @app.command("simulate")
+    @guarded
+    def simulate_cmd(
+        problem: Annotated[
+            Path | None, typer.Argument(help="TOML problem file; the built-in default (UR5 on a table) when omitted.")
+        ] = None,
+        controller: Annotated[
+            str, typer.Option("--controller", help="paper: law (16); full: full compensation (9)+(11).")
+        ] = "paper",
+        scenario: Annotated[
+            str,
+            typer.Option("--scenario", help="contact (from rest on the plane), unplanned (from free space), setpoint (x_d steps along the plane)."),
+        ] = "contact",
+        kp: Annotated[float | None, typer.Option("--kp", help=GAIN_FLAG_HELP["kp"])] = None,
+        kd: Annotated[float | None, typer.Option("--kd", help=GAIN_FLAG_HELP["kd"])] = None,
+        kf: Annotated[float | None, typer.Option("--kf", help=GAIN_FLAG_HELP["kf"])] = None,
+        ki: Annotated[float | None, typer.Option("--ki", help=GAIN_FLAG_HELP["ki"])] = None,
+        duration: Annotated[float | None, typer.Option("--duration", help="Simulated time, s (default: the problem's).")] = None,
+        sample_period: Annotated[
+            float | None, typer.Option("--sample-period", help="Controller period T, s; 0 for continuous time.")
+        ] = None,
+        integrator: Annotated[str, typer.Option("--integrator", help="rk4 or semi-implicit.")] = "rk4",
+        noise: Annotated[float, typer.Option("--noise", help="Force-sensor noise std, N (digital runs).")] = 0.0,
+        sensor_filter: Annotated[
+            float, typer.Option("--filter", help="Force-sensor first-order filter time constant, s.")
+        ] = 0.0,
+        seed: Annotated[int, typer.Option("--seed", help="Seed of the sensor noise.")] = 0,
+        json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+        plot: Annotated[Path | None, typer.Option("--plot", help="Save the run's figure (.png or .svg).")] = None,
+        quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars or messages.")] = False,
+    ) -> None:
+        """Simulate the arm in contact under the designed (or given) gains."""
+        from ..simulate import SensorModel, simulate
+
+        prob = load_problem_arg(problem)
+        choice = resolve_gains(prob, {"kp": kp, "kd": kd, "kf": kf, "ki": ki},
+                               show_progress=False if quiet else None)
+        sensor = SensorModel(noise_std=noise, filter_time_constant=sensor_filter, seed=seed)
+        res = simulate(
+            prob, choice.gains, controller=controller, scenario=scenario, rho=choice.rho,
+            duration=duration, sample_period=sample_period, integrator=integrator, sensor=sensor,
+        )
+        if plot is not None:
+            from ..plots import plot_simulation
+
+            plot_simulation(res, plot)
+        if json_out:
+            out = res.to_dict()
+            out["gain_source"] = choice.source
+            out["certified"] = choice.certified
+            if choice.note:
+                out["note"] = choice.note
+            emit_json(out)
+            return
+        print_summary(res.summary, choice)
+        if plot is not None and not quiet:
+            typer.echo(f"figure written to {plot}")

@@ -1,0 +1,154 @@
+"""``lyapforce simulate`` and ``lyapforce campaign``: JSON content, figures, gain precedence, errors."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from lyapforce import tolerances as tol
+from lyapforce.cli import app
+
+runner = CliRunner()
+
+#: The analytic point model with its exact bounds over the workspace (PointRobot.exact_bounds),
+#: so that no bound search runs; gains certified for them.
+POINT_TOML = """
+name = "point-cli"
+[robot]
+name = "point"
+[workspace]
+lower = [0.30, -0.10, 0.10]
+upper = [0.50, 0.10, 0.20]
+e_max = 0.05
+[bounds]
+lambda_max = 4.464
+lambda_min = 2.0
+phi = 0.3737
+[environment]
+normal = [0.0, 0.0, -1.0]
+point = [0.40, 0.0, 0.15]
+stiffness = 1.0e4
+stiffness_min = 5.0e3
+stiffness_max = 5.0e4
+[task]
+position = [0.40, 0.0, 0.13]
+force = 10.0
+[simulation]
+duration = 1.5
+sample_period = 0.001
+start_offset = 0.02
+[gains]
+kp = 2000.0
+kd = 200.0
+kf = 2.0
+ki = 10.0
+"""
+
+
+@pytest.fixture
+def point_file(tmp_path: Path) -> Path:
+    p = tmp_path / "point.toml"
+    p.write_text(POINT_TOML)
+    return p
+
+
+def _json(result) -> dict:
+    assert result.exit_code == 0, result.output
+    return json.loads(result.stdout)
+
+
+def test_simulate_json_has_prediction_beside_final_state(point_file):
+    d = _json(runner.invoke(app, ["simulate", str(point_file), "--scenario", "unplanned", "--json",
+                                  "--duration", "3"]))
+    for key in ("x_inf", "f_inf", "x_final", "f_final", "metrics", "gains", "rho", "certified"):
+        assert key in d
+    assert d["gain_source"] == "problem" and d["certified"] is True
+    assert d["rho"] > 0
+    x_inf, x_fin = np.array(d["x_inf"]), np.array(d["x_final"])
+    assert np.linalg.norm(x_fin - x_inf) <= tol.FINAL_POSITION_ATOL
+    # x_inf of eq. (12): on the plane's normal line through x_d, f_dn/k inside the plane.
+    np.testing.assert_allclose(x_inf, [0.40, 0.0, 0.15 - 10.0 / 1.0e4], atol=1e-12)
+    np.testing.assert_allclose(d["f_inf"], [0.0, 0.0, -10.0])
+    assert abs(np.array(d["f_final"]) @ [0, 0, -1] - 10.0) <= tol.FINAL_FORCE_RTOL * 10.0
+    assert d["metrics"]["converged"] is True
+
+
+def test_flags_override_problem_gains_one_by_one(point_file):
+    d = _json(runner.invoke(app, ["simulate", str(point_file), "--ki", "5", "--json", "--duration", "0.3"]))
+    assert d["gains"] == {"kp": 2000.0, "kd": 200.0, "kf": 2.0, "ki": 5.0}
+    assert d["gain_source"] == "given"
+
+
+def test_uncertified_flags_are_said_so(point_file):
+    # k_I/(1+k_F) = 50/s exceeds every admissible ρ: (42) cannot hold with (41).
+    d = _json(runner.invoke(app, ["simulate", str(point_file), "--kf", "0", "--ki", "50", "--json",
+                                  "--duration", "0.3"]))
+    assert d["certified"] is False and d["rho"] is None
+    assert "not certified" in d["note"]
+
+
+@pytest.mark.parametrize("suffix", [".png", ".svg"])
+def test_simulate_writes_a_figure(point_file, tmp_path, suffix):
+    out = tmp_path / f"run{suffix}"
+    r = runner.invoke(app, ["simulate", str(point_file), "--duration", "0.3", "--plot", str(out), "--quiet"])
+    assert r.exit_code == 0, r.output
+    assert out.stat().st_size > 1000
+    assert "predicted x_inf" in r.stdout
+
+
+def test_text_output_reports_divergence(point_file):
+    r = runner.invoke(app, ["simulate", str(point_file), "--kd", "1", "--kf", "0", "--ki", "100", "--kp", "5000"])
+    assert r.exit_code == 0, r.output
+    assert "diverged" in r.stdout and "yes, at t =" in r.stdout
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--scenario", "bounce"], "scenario"),
+        (["--controller", "pid"], "controller"),
+        (["--plot", "out.pdf"], ".png or .svg"),
+        (["--kp", "-5"], "gains.kp"),
+        (["--sample-period", "0", "--noise", "1"], "sensor"),
+    ],
+    ids=["scenario", "controller", "plot-suffix", "negative-kp", "noise-continuous"],
+)
+def test_simulate_bad_input_exits_2_without_traceback(point_file, args, needle):
+    r = runner.invoke(app, ["simulate", str(point_file), "--duration", "0.2", *args])
+    assert r.exit_code == 2
+    assert needle in r.output
+    assert "Traceback" not in r.output
+
+
+def test_missing_problem_file(tmp_path):
+    r = runner.invoke(app, ["simulate", str(tmp_path / "nope.toml")])
+    assert r.exit_code == 2 and "not found" in r.output
+
+
+def test_campaign_json_in_process(point_file):
+    d = _json(runner.invoke(app, ["campaign", str(point_file), "--runs", "3", "--workers", "0",
+                                  "--duration", "3", "--json", "--quiet"]))
+    s = d["summary"]
+    assert s["runs"] == 3 and len(d["runs"]) == 3
+    assert s["success_rate"] == 1.0, s
+    assert d["scheduler"] == "local"
+
+
+def test_campaign_text_and_bad_scheduler(point_file):
+    r = runner.invoke(app, ["campaign", str(point_file), "--runs", "2", "--workers", "0", "--duration", "1.0"])
+    assert r.exit_code == 0, r.output
+    assert "success rate" in r.stdout and "criteria" in r.stdout
+    r = runner.invoke(app, ["campaign", str(point_file), "--runs", "0"])
+    assert r.exit_code == 2
+
+
+def test_simulate_ur5_default_with_flags():
+    d = _json(runner.invoke(app, ["simulate", "--kp", "5000", "--kd", "500", "--kf", "2", "--ki", "10",
+                                  "--duration", "3", "--json", "--quiet"]))
+    assert d["robot"] == "ur5" and d["certified"] is True
+    assert d["metrics"]["distance_to_equilibrium"] <= tol.FINAL_POSITION_ATOL
+    assert d["metrics"]["final_tangential_error"] <= 1e-6
