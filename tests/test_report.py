@@ -316,3 +316,63 @@ def test_report_without_campaign_or_region(job: JobResult):
     assert "No campaign was run." in html
     assert "The region was not computed." in html
     assert "No campaign was run." in _pdf_text(render_pdf(bare))
+
+
+# --------------------------------------------------------------------------- end to end
+@pytest.fixture(scope="module")
+def cli_reports(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Path]:
+    """``lyapforce report`` (quick) on the point-mass example renamed with a hostile name."""
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    tmp = tmp_path_factory.mktemp("cli")
+    text = POINT_MASS.read_text(encoding="utf-8")
+    text = re.sub(r'^name = ".*"$', f"name = '{HOSTILE}'", text, count=1, flags=re.MULTILINE)
+    text = re.sub(r'^description = ".*"$', "description = '</p><img src=x onerror=alert(2)>'", text, count=1, flags=re.MULTILINE)
+    problem = tmp / "hostile.toml"
+    problem.write_text(text, encoding="utf-8")
+    html, pdf = tmp / "out" / "r.html", tmp / "out" / "r.pdf"
+    result = CliRunner().invoke(
+        app, ["report", str(problem), "--html", str(html), "--pdf", str(pdf), "--quick", "--quiet"]
+    )
+    assert result.exit_code == 0, result.output
+    return problem, html, pdf
+
+
+def test_cli_report_end_to_end(cli_reports: tuple[Path, Path, Path]):
+    problem, html_path, pdf_path = cli_reports
+    html = html_path.read_text(encoding="utf-8")
+    p = _parse(html)
+    assert "script" not in p.tags and "img" not in p.tags
+    assert HOSTILE in p.title
+    for sid, _ in SECTIONS:
+        assert sid in p.ids
+    # The gains printed in the HTML are printed, identically, in the PDF.
+    gains = {k: re.search(rf'id="gain-{k}">([^<]+)<', html).group(1) for k in ("kp", "kd", "kf", "ki")}
+    text = _pdf_text(pdf_path.read_bytes())
+    for key, value in gains.items():
+        assert value in text, f"{key} = {value} missing from the PDF"
+    flat = re.sub(r"\s+", " ", text)
+    assert '<script>alert(1)</script> #panic("x")]' in flat
+    assert "</p><img src=x onerror=alert(2)>" in flat
+    assert f"lyapforce report {problem}" in flat.replace("\u00ad", "")  # the reproducing command
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["report"], "give --html FILE and/or --pdf FILE"),
+        (["report", "no/such/file.toml", "--html", "x.html"], "not found"),
+    ],
+    ids=["no-output", "missing-problem"],
+)
+def test_cli_report_errors(args: list[str], message: str):
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 2
+    assert message in result.output
+    assert "Traceback" not in result.output

@@ -156,24 +156,23 @@ def _bounds(job: JobResult) -> dict[str, Any]:
 
 
 def _metric_table(runs: tuple[RunSummary, ...]) -> dict[str, Any]:
+    """Metrics as rows and runs as columns (a few runs, many metrics)."""
     names: list[tuple[str, str]] = []
     for run in runs:
         for m in run.metrics:
             if (m.name, m.unit) not in names:
                 names.append((m.name, m.unit))
-    header = [{"name": n, "unit": u} for n, u in names]
-    rows = []
-    for run in runs:
-        by = {(m.name, m.unit): m for m in run.metrics}
+    columns = [
+        {"scenario": _SCENARIO.get(run.scenario, run.scenario), "controller": _CONTROLLER.get(run.controller, run.controller)}
+        for run in runs
+    ]
+    by_run = [{(m.name, m.unit): m for m in run.metrics} for run in runs]
+    rows = [{"name": "converged to x∞, f_d", "unit": "", "cells": [fmt(run.converged) for run in runs]}]
+    for key in names:
         rows.append(
-            {
-                "scenario": _SCENARIO.get(run.scenario, run.scenario),
-                "controller": _CONTROLLER.get(run.controller, run.controller),
-                "converged": fmt(run.converged),
-                "cells": [fmt(by[k].value) if k in by else "—" for k in names],
-            }
+            {"name": key[0], "unit": key[1], "cells": [fmt(by[key].value) if key in by else "—" for by in by_run]}
         )
-    return {"header": header, "rows": rows}
+    return {"columns": columns, "rows": rows}
 
 
 def build_context(job: JobResult) -> dict[str, Any]:

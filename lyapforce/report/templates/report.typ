@@ -181,10 +181,10 @@ The arm with the designed gains, contact force from the unilateral plane (8). Th
 #{
   let t = d.simulations.table
   table(
-    columns: 3 + t.header.len(),
-    ..th([scenario], [controller], [converged]),
-    ..t.header.map(h => strong(if h.unit == "" [#h.name] else [#h.name (#h.unit)])),
-    ..t.rows.map(r => (r.scenario, r.controller, r.converged, ..r.cells)).flatten(),
+    columns: 1 + t.columns.len(),
+    strong[metric],
+    ..t.columns.map(col => [*#col.scenario* \ #text(fill: luma(90), col.controller)]),
+    ..t.rows.map(r => (if r.unit == "" [#r.name] else [#r.name (#r.unit)], ..r.cells)).flatten(),
   )
 }
 #for f in d.figures.filter(f => f.id != "region") [
