@@ -386,6 +386,22 @@ class Derivation:
                 return c
         raise SpecError("eq", f"equation ({eq}) is not checked; choose one of {[c.eq for c in self.equations]}.")
 
+    def proofs_for(self, *eqs: str) -> tuple[Proof, ...]:
+        """The proofs and comparisons that concern any of the equations ``eqs``.
+
+        Parameters
+        ----------
+        *eqs : str
+            Equation numbers.
+
+        Returns
+        -------
+        tuple of Proof
+            Proofs first, then printed-vs-derived comparisons.
+        """
+        wanted = set(eqs)
+        return tuple(p for p in self.proofs + self.comparisons if wanted & set(p.eqs))
+
     @property
     def all_proofs_hold(self) -> bool:
         """Whether every identity reduced to zero."""
