@@ -76,22 +76,9 @@ def _forms() -> Any:
     return numeric_forms()
 
 
-@lru_cache(maxsize=1)
 def _sdot_coefficient_fn() -> Any:
     """``k (ρ k'_F − k_I)``, the ṡ_n² coefficient of (36)/(38), lambdified from the derivation."""
-    import sympy as sp
-
-    from .symbolic import SYMBOLS, derive
-
-    expr = derive().sdot_coefficient
-    names = sorted(str(s) for s in expr.free_symbols)
-    by_name = {str(v): v for v in SYMBOLS.values()}
-    fn = sp.lambdify([by_name[n] for n in names], expr, modules="numpy")
-
-    def call(**kw: Any) -> Any:
-        return fn(*(kw[n] for n in names))
-
-    return call
+    return _forms().sdot_coefficient
 
 
 def _scale(eq: str, *, rho: Any, kp: Any, kd: Any, kf: Any) -> Any:

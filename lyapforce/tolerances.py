@@ -102,6 +102,11 @@ SYNTHESIS_BISECTION_RTOL = 1e-4
 #: repaired gain that moved by less counts as unchanged).
 SYNTHESIS_ACTIVE_LIMIT_RTOL = 1e-5
 
+#: Duality-gap tolerance (absolute and relative) asked of the design solvers; feasibility uses
+#: SOLVER_FEAS_TOL. Near-degenerate design SDPs stall just above 1e-8; every answer is
+#: re-checked by the numpy certificate, so the optimum need not be tighter than this.
+SYNTHESIS_SOLVER_GAP_TOL = 1e-7
+
 #: ``lyapforce.attraction`` searches ρ in the open window of (41)-(43) shrunk at each end
 #: by this fraction of its width (the conditions are strict).
 ATTRACTION_RHO_EDGE = 1e-3

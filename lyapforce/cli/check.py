@@ -1,10 +1,131 @@
-"""``lyapforce check``: not implemented yet (placeholder so the CLI assembles)."""
+"""``lyapforce check``: are these gains certified? The ρ window, each condition's slack, margins.
+
+A thin layer over :func:`lyapforce.conditions.check`. The exit code is 0 whatever the
+verdict; 2 for bad input (a message on stderr, no traceback).
+"""
 
 from __future__ import annotations
 
+import math
+
 import typer
+
+from ..conditions import CheckResult, check
+from ..spec import Gains, PlantBounds, to_dict
+from ._common import emit_json, guarded
+
+__all__ = ["register", "check_command", "render_check", "check_json"]
+
+#: What each condition says, for the text output.
+CONDITION_TEXT = {
+    "41": "k_D − ρλ_M − ρΦ/2 > ρk_D²/(4k_P)  (−V̇ bound, (38))",
+    "42": "ρ(1 + k_F) > k_I  (V > 0, (40) s-block)",
+    "43": "k_P > ρ²λ_M  (V > 0, (40) ẋ/e block; the print has ρ²λ_M²)",
+}
+
+#: Units of each condition's slack.
+SLACK_UNITS = {"41": "N·s/m", "42": "1/s", "43": "N/m"}
+
+
+def _g(v: float) -> str:
+    return "inf" if math.isinf(v) else f"{v:.6g}"
+
+
+def render_check(res: CheckResult) -> str:
+    """Human-readable summary of a :class:`~lyapforce.conditions.CheckResult`.
+
+    Parameters
+    ----------
+    res : CheckResult
+        The result.
+
+    Returns
+    -------
+    str
+    """
+    g, b = res.gains, res.bounds
+    lines = [
+        f"gains: k_P = {_g(g.kp)} N/m, k_D = {_g(g.kd)} N·s/m, k_F = {_g(g.kf)}, k_I = {_g(g.ki)} 1/s",
+        f"bounds: λ_M = {_g(b.lambda_max)} kg, Φ = {_g(b.phi)} kg"
+        + ("" if b.lambda_min is None else f", λ_m = {_g(b.lambda_min)} kg"),
+        "",
+        f"verdict: {'CERTIFIED' if res.certified else 'NOT certified'}",
+        "ρ window: "
+        + ("empty" if res.rho_interval is None else f"({_g(res.rho_interval[0])}, {_g(res.rho_interval[1])}) 1/s"),
+        f"ρ used: {_g(res.rho)} 1/s ({res.rho_rule})",
+        "",
+        "eq    holds  slack                relative  condition",
+    ]
+    for eq, c in res.conditions.items():
+        lines.append(
+            f"({eq})  {'yes' if c.holds else 'NO':<6} {_g(c.slack) + ' ' + SLACK_UNITS[eq]:<20} "
+            f"{c.relative_slack:<9.4g} {CONDITION_TEXT[eq]}"
+        )
+    m = res.margins
+    lines += [
+        "",
+        f"dissipation margin μ = λ_min(Q38 ⊗ I3) = {_g(m.dissipation)} (mixed units)",
+        f"scaled dissipation μ_s = λ_min(D⁻¹Q38D⁻¹), D = diag(1, ρ): {_g(m.dissipation_scaled)} N·s/m",
+        f"robustness γ* (λ_M and Φ may both grow by this factor): {_g(m.robustness)}",
+        "",
+        f"certificate (numpy eigvalsh, rtol {res.certificate.rtol:g}):",
+    ]
+    for name, ev in res.certificate.eigenvalues.items():
+        lines.append(f"  {name:<22} λ_min = {ev[0]:.6g}, λ_max = {ev[-1]:.6g}")
+    for name, c in res.certificate.sdot_coefficient.items():
+        lines.append(f"  ṡ_n² coefficient at {name}: {c:.6g}")
+    if res.reason:
+        lines += ["", f"why not certified: {res.reason}"]
+    return "\n".join(lines)
+
+
+def check_json(res: CheckResult) -> dict:
+    """The JSON document of ``lyapforce check --json``.
+
+    Keys: ``certified``, ``rho_interval`` (null when empty), ``rho``, ``rho_rule``,
+    ``conditions`` (per equation: ``holds``, ``slack``, ``relative_slack``), ``margins``
+    (``dissipation``, ``dissipation_scaled``, ``robustness``), ``gains``, ``bounds``,
+    ``certificate`` (matrices, eigenvalues, ṡ_n² coefficients, rtol), ``reason``.
+
+    Parameters
+    ----------
+    res : CheckResult
+        The result.
+
+    Returns
+    -------
+    dict
+    """
+    return to_dict(res)
+
+
+@guarded
+def check_command(
+    kp: float = typer.Option(..., "--kp", help="Position stiffness k_P, N/m (> 0)."),
+    kd: float = typer.Option(..., "--kd", help="Damping k_D, N·s/m (> 0)."),
+    kf: float = typer.Option(..., "--kf", help="Proportional force gain k_F (>= 0)."),
+    ki: float = typer.Option(..., "--ki", help="Integral force gain k_I, 1/s (> 0)."),
+    lambda_max: float = typer.Option(..., "--lambda-max", help="λ_M, largest eigenvalue bound of B, kg."),
+    phi: float = typer.Option(..., "--phi", help="Φ of (28), kg (>= 0)."),
+    lambda_min: float | None = typer.Option(None, "--lambda-min", help="λ_m, smallest eigenvalue bound of B, kg."),
+    rho: float | None = typer.Option(None, "--rho", help="Use this ρ (1/s) instead of the rule."),
+    k_min: float | None = typer.Option(None, "--k-min", help="Smallest environment stiffness, N/m."),
+    k_max: float | None = typer.Option(None, "--k-max", help="Largest environment stiffness, N/m."),
+    as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+) -> None:
+    """Check gains against the derived conditions (41)-(43): verdict, ρ window, slacks, margins."""
+    gains = Gains(kp=kp, kd=kd, kf=kf, ki=ki)
+    bounds = PlantBounds(lambda_max=lambda_max, phi=phi, lambda_min=lambda_min)
+    if (k_min is None) != (k_max is None):
+        k_min = k_max = k_min if k_max is None else k_max
+    stiffness = None if k_min is None else (k_min, k_max)
+    res = check(gains, bounds, rho=rho, stiffness=stiffness)
+    if as_json:
+        emit_json(check_json(res))
+    else:
+        typer.echo(render_check(res))
 
 
 def register(app: typer.Typer) -> None:
-    """Add the ``check`` command to ``app`` (nothing yet)."""
-    return None
+    """Add the ``check`` command to ``app``."""
+    app.command("check")(check_command)

@@ -1,10 +1,176 @@
-"""``lyapforce tune``: not implemented yet (placeholder so the CLI assembles)."""
+"""``lyapforce tune``: design certified gains for a problem file (default: the built-in problem).
+
+The command body calls :func:`tune_problem` (bounds, then :func:`lyapforce.synthesis.tune`),
+which returns a :class:`TuneRun`; printing is separate (:func:`render_tune`), so further
+outputs (e.g. a ``--report DIR`` option) can be added on the same result.
+"""
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
 import typer
+
+from ..spec import PlantBounds, Problem, to_dict
+from ..synthesis import TuneResult, tune
+from ._common import emit_json, guarded, load_problem_arg
+
+__all__ = ["register", "TuneRun", "problem_bounds", "tune_problem", "render_tune", "tune_command"]
+
+
+@dataclass(frozen=True, eq=False)
+class TuneRun:
+    """A problem, the bounds used and the design.
+
+    Attributes
+    ----------
+    problem : Problem
+        The problem solved.
+    bounds : PlantBounds
+        λ_m, λ_M, Φ used (the ``[bounds]`` table or computed from ``[robot]`` + ``[workspace]``).
+    bounds_kind : str
+        ``"given"`` or the kind reported by :func:`lyapforce.bounds.plant_bounds_for`.
+    result : TuneResult
+        The design.
+    """
+
+    problem: Problem
+    bounds: PlantBounds
+    bounds_kind: str
+    result: TuneResult
+
+
+def problem_bounds(problem: Problem, *, show_progress: bool | None = None) -> tuple[PlantBounds, str]:
+    """The plant bounds of a problem: its ``[bounds]`` table, or computed from the robot.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    show_progress : bool, optional
+        Progress bar of the bound search (None: when stderr is a terminal).
+
+    Returns
+    -------
+    (PlantBounds, str)
+        The bounds and their kind (``"given"``, or e.g. ``"sampled estimate"``).
+    """
+    if problem.bounds is not None:
+        return problem.bounds, "given"
+    from ..bounds import plant_bounds_for
+
+    res = plant_bounds_for(problem, show_progress=show_progress)
+    return res.to_plant_bounds(), str(res.kind)
+
+
+def tune_problem(problem: Problem, *, show_progress: bool | None = None, solver: str = "CLARABEL") -> TuneRun:
+    """Bounds, then :func:`lyapforce.synthesis.tune` with the problem's limits, stiffness, design.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    show_progress : bool, optional
+        Progress bar of the bound search.
+    solver : str
+        ``"CLARABEL"`` or ``"SCS"``.
+
+    Returns
+    -------
+    TuneRun
+    """
+    bounds, kind = problem_bounds(problem, show_progress=show_progress)
+    res = tune(bounds, problem.limits, stiffness=problem.environment, design=problem.design, solver=solver)
+    return TuneRun(problem=problem, bounds=bounds, bounds_kind=kind, result=res)
+
+
+def _g(v: float) -> str:
+    return "inf" if math.isinf(v) else f"{v:.6g}"
+
+
+def render_tune(run: TuneRun) -> str:
+    """Human-readable summary of a :class:`TuneRun`: gains, ρ, margins, objective, active limits.
+
+    Parameters
+    ----------
+    run : TuneRun
+        The run.
+
+    Returns
+    -------
+    str
+    """
+    r, b, g = run.result, run.bounds, run.result.gains
+    m = r.check.margins
+    lim = r.limits
+    kmin, kmax = r.stiffness
+    lines = [
+        f"problem: {run.problem.name}",
+        f"bounds ({run.bounds_kind}): λ_M = {_g(b.lambda_max)} kg, Φ = {_g(b.phi)} kg"
+        + ("" if b.lambda_min is None else f", λ_m = {_g(b.lambda_min)} kg")
+        + f"; stiffness k in [{_g(kmin)}, {_g(kmax)}] N/m",
+        "",
+        "gains (certified):",
+        f"  k_P = {_g(g.kp):>12} N/m     limits [{_g(lim.kp.lo)}, {_g(lim.kp.hi)}]",
+        f"  k_D = {_g(g.kd):>12} N·s/m   limits [{_g(lim.kd.lo)}, {_g(lim.kd.hi)}]",
+        f"  k_F = {_g(g.kf):>12}         limits [{_g(lim.kf.lo)}, {_g(lim.kf.hi)}]",
+        f"  k_I = {_g(g.ki):>12} 1/s     limits [{_g(lim.ki.lo)}, {_g(lim.ki.hi)}]",
+        f"active limits: {', '.join(r.active_limits) if r.active_limits else 'none'}",
+        "",
+        f"ρ = {_g(r.rho)} 1/s; window "
+        + ("empty" if r.check.rho_interval is None else f"({_g(r.check.rho_interval[0])}, {_g(r.check.rho_interval[1])}) 1/s"),
+        f"force-loop rate ω = k_I/(1+k_F) = {_g(r.force_rate)} 1/s (largest certified: {_g(r.force_rate_max)} 1/s)",
+        f"worst-case linearised decay rate = {_g(r.decay_rate.rate)} 1/s ({r.decay_rate.samples} samples; {r.decay_rate.note})",
+        f"dissipation margin μ = {_g(m.dissipation)} (mixed units); scaled μ_s = {_g(m.dissipation_scaled)} N·s/m",
+        f"robustness γ* = {_g(m.robustness)} (required >= {_g(r.robustness_required)})",
+        "",
+        f"objective: {r.objective}",
+        "",
+        f"solver: {r.stats.solver}, last status {r.stats.status}, {r.stats.solves} SDPs"
+        + (f" ({r.stats.inaccurate} inaccurate)" if r.stats.inaccurate else "")
+        + f", solver time {r.stats.solver_time:.3g} s, wall {r.stats.wall_time:.3g} s",
+    ]
+    return "\n".join(lines)
+
+
+@guarded
+def tune_command(
+    problem_file: Path | None = typer.Argument(  # noqa: B008 - typer idiom
+        None, help="TOML problem file (default: the built-in default problem)."
+    ),
+    as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    solver: str = typer.Option("CLARABEL", "--solver", help="CLARABEL or SCS."),
+) -> None:
+    """Design certified gains: maximise the force-loop rate, then the dissipation margin."""
+    problem = load_problem_arg(problem_file)
+    run = tune_problem(problem, show_progress=False if quiet else None, solver=solver)
+    if as_json:
+        emit_json(
+            {
+                "problem": run.problem.name,
+                "bounds": to_dict(run.bounds),
+                "bounds_kind": run.bounds_kind,
+                "gains": to_dict(run.result.gains),
+                "rho": run.result.rho,
+                "certified": run.result.certified,
+                "force_rate": run.result.force_rate,
+                "force_rate_max": run.result.force_rate_max,
+                "margins": to_dict(run.result.check.margins),
+                "decay_rate": to_dict(run.result.decay_rate),
+                "active_limits": list(run.result.active_limits),
+                "objective": run.result.objective,
+                "robustness_required": run.result.robustness_required,
+                "stats": to_dict(run.result.stats),
+                "check": to_dict(run.result.check),
+            }
+        )
+    else:
+        typer.echo(render_tune(run))
 
 
 def register(app: typer.Typer) -> None:
-    """Add the ``tune`` command to ``app`` (nothing yet)."""
-    return None
+    """Add the ``tune`` command to ``app``."""
+    app.command("tune")(tune_command)

@@ -1,0 +1,1121 @@
+r"""Gain design as semidefinite programs: :func:`tune` and :func:`repair` (cvxpy + Clarabel).
+
+For a **fixed** ρ every block behind the certificate is affine in the gains — the −V̇ bound
+matrix Q38 of (38), the (ẋ, e) block of (40) at ``β = γλ_M`` and the s-block of (40) — so
+"the certificate holds" is a set of 2×2 linear matrix inequalities: an SDP. ρ enters through
+cvxpy Parameters (DPP), so a sweep over ρ re-solves one compiled problem.
+
+The LMIs are **not typed in**: each entry of ``lyapforce.symbolic.derive().blocks`` is split
+with sympy into ``c₀ + Σ_g c_g · g`` (g the gains; a non-affine entry is refused), and the
+coefficients, lambdified in ρ, λ_M, Φ, β, become Parameter values.
+
+Every LMI carries a relative margin, ``M ⪰ ε · Diag(M)`` with ε =
+:data:`~lyapforce.tolerances.SYNTHESIS_LMI_MARGIN` (invariant under diagonal rescaling, so
+independent of units), which leaves the numeric certificate room. Whatever the solver
+returns is then re-checked by :func:`lyapforce.conditions.check`; only a passing certificate
+is reported as certified.
+
+Facts used (each tested in ``tests/test_synthesis.py``): (42) is the only condition that
+bounds ρ from below, (41) and (43) only bound it from above; with the margin, (42) with
+``k_I = ω (1 + k_F)`` holds iff ``ρ >= ω / (1 − ε)²``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from .conditions import (
+    CheckResult,
+    DecayRate,
+    StiffnessLike,
+    check,
+    linearized_decay_rate,
+    stiffness_pair,
+)
+from .errors import (
+    CertificateError,
+    InfeasibleError,
+    SolverError,
+    SolverInaccurateWarning,
+    SpecError,
+)
+from .spec import DesignSpec, GainLimits, Gains, PlantBounds, Range
+from .tolerances import (
+    SOLVER_FEAS_TOL,
+    SYNTHESIS_ACTIVE_LIMIT_RTOL,
+    SYNTHESIS_BISECTION_RTOL,
+    SYNTHESIS_LMI_MARGIN,
+    SYNTHESIS_SOLVER_GAP_TOL,
+)
+
+__all__ = [
+    "OBJECTIVE",
+    "REPAIR_DISTANCE",
+    "RATE_BACKOFF",
+    "GAIN_NAMES",
+    "SolveStats",
+    "TuneResult",
+    "GainChange",
+    "RepairResult",
+    "tune",
+    "repair",
+    "relative_changes",
+]
+
+#: Gain names, in the order of the decision vector.
+GAIN_NAMES: tuple[str, ...] = ("kp", "kd", "kf", "ki")
+
+#: Fraction of the largest certified force-loop rate given up in stage (ii) of :func:`tune`
+#: to buy dissipation margin (at ω* itself the feasible set is a single point).
+RATE_BACKOFF = 0.1
+
+#: What :func:`tune` maximises, stated exactly (printed by ``lyapforce tune``).
+OBJECTIVE = (
+    "Lexicographic. (i) Maximise the certified force-loop rate omega = k_I/(1+k_F) [1/s] "
+    "subject to: the LMIs Q38 >= eps*Diag, P40_xe(beta = gamma*lambda_M) >= eps*Diag, "
+    "P40_xe(beta = lambda_m) >= eps*Diag, P40_s >= eps*Diag (eps = SYNTHESIS_LMI_MARGIN), "
+    "with lambda_M and Phi multiplied by gamma = design.robustness_min, and every gain in its "
+    "limits (k_I >= limits.ki.min > 0). (ii) Fix omega = (1 - RATE_BACKOFF)*omega* and choose rho "
+    "and the gains maximising the scaled dissipation margin lambda_min(D^-1 Q38 D^-1), "
+    "D = diag(1, rho), at the nominal bounds [N s/m]. (iii) At that rho, keeping that margin "
+    "(to 1e-6), take the smallest k_F (least force-noise gain, best-damped stiff contact mode)."
+)
+
+#: The distance :func:`repair` minimises, stated exactly.
+REPAIR_DISTANCE = (
+    "norm of the relative changes (kp-kp0)/kp0, (kd-kd0)/kd0, (k'_F-k'_F0)/k'_F0 with "
+    "k'_F = 1+k_F (k_F may be 0), (ki-ki0)/ki0; 1-norm by default (few gains change)."
+)
+
+_EPS = SYNTHESIS_LMI_MARGIN
+#: ρ used for a target rate ω in stage (i): the smallest the (42) margin admits, plus ε.
+_RHO_PER_RATE = (1.0 + _EPS) / (1.0 - _EPS) ** 2
+
+
+# --------------------------------------------------------------------------- symbolic blocks
+@dataclass(frozen=True)
+class _AffineBlock:
+    """A symmetric 2×2 block ``M = c₀ + Σ_g c_g g`` with coefficients ``c(ρ, λ_M, Φ, β)``."""
+
+    name: str
+    coefficients: Callable[..., np.ndarray]  # kwargs -> (5, 2, 2): c0, c_kp, c_kd, c_kf, c_ki
+
+
+def _is_zero(expr: Any) -> bool:
+    """Exact zero test for a rational expression (numerator of the combined fraction)."""
+    import sympy as sp
+
+    return sp.expand(sp.together(expr).as_numer_denom()[0]) == 0
+
+
+@lru_cache(maxsize=1)
+def _affine_blocks() -> dict[str, _AffineBlock]:
+    """Split every block of the derivation into its affine parts in the gains (sympy)."""
+    import sympy as sp
+
+    from .symbolic import SYMBOLS, derive
+
+    d = derive()
+    gains = [SYMBOLS[n] for n in GAIN_NAMES]
+    rho = SYMBOLS["rho"]
+    blocks: dict[str, Any] = {name: sp.Matrix(M) for name, M in d.blocks.items()}
+    Dinv = sp.diag(1, 1 / rho)
+    # (38) in the coordinates (ẋ, ρe): the scaled dissipation margin is its λ_min.
+    blocks["Q38_scaled"] = (Dinv * blocks["Q38"] * Dinv).applyfunc(sp.expand)
+    data_names = [n for n in SYMBOLS if n not in GAIN_NAMES]
+    data = [SYMBOLS[n] for n in data_names]
+    out: dict[str, _AffineBlock] = {}
+    for name, M in blocks.items():
+        if M.shape != (2, 2) or not all(_is_zero(M[i, j] - M[j, i]) for i in range(2) for j in range(2)):
+            raise SolverError(f"block {name} of the derivation is not a symmetric 2x2 matrix.")
+        parts = []
+        zero = {g: 0 for g in gains}
+        for part in range(len(gains) + 1):
+            C = sp.zeros(2, 2)
+            for i in range(2):
+                for j in range(2):
+                    e = sp.expand(M[i, j])
+                    for g1 in gains:
+                        for g2 in gains:
+                            if not _is_zero(sp.diff(e, g1, g2)):
+                                raise SolverError(
+                                    f"block {name}[{i},{j}] is not affine in the gains; "
+                                    "it cannot enter an SDP."
+                                )
+                    C[i, j] = e.subs(zero) if part == 0 else sp.diff(e, gains[part - 1])
+            parts.append(C)
+        fn = sp.lambdify(data, parts, modules="numpy")
+
+        def coefficients(_fn: Any = fn, **kw: Any) -> np.ndarray:
+            vals = _fn(*(kw.get(n, 0.0) for n in data_names))
+            return np.array([np.asarray(p, dtype=float) for p in vals], dtype=float)
+
+        out[name] = _AffineBlock(name=name, coefficients=coefficients)
+    return out
+
+
+# --------------------------------------------------------------------------- the cvxpy model
+class _Model:
+    """Decision vector, Parameters and the compiled problems shared by tune and repair.
+
+    The gains are ``g = s ⊙ x`` with x the decision vector and s a per-gain scale
+    (Parameters), so that x is O(1); each LMI is diagonally rescaled (a congruence, which
+    changes neither its sign nor ``M ⪰ ε Diag(M)``) to entries of order one.
+    """
+
+    LMIS = ("Q38", "P40_xe_max", "P40_xe_min", "P40_s")
+
+    def __init__(self) -> None:
+        import cvxpy as cp
+
+        self.cp = cp
+        self.blocks = _affine_blocks()
+        self.x = cp.Variable(4, name="x")
+        self.lo = cp.Parameter(4, name="lo")
+        self.hi = cp.Parameter(4, name="hi")
+        self.s = cp.Parameter(4, nonneg=True, name="scale")
+        self.w = cp.Parameter(nonneg=True, name="omega")
+        self.ws = cp.Parameter(nonneg=True, name="omega_scale_kf")
+        self.t_min = cp.Parameter(name="t_min")
+        self.a = cp.Parameter(4, name="rel_a")
+        self.b = cp.Parameter(4, name="rel_b")
+        self.t = cp.Variable(name="t")
+        self.par: dict[str, list[Any]] = {}
+        exprs: dict[str, Any] = {}
+        for key in (*self.LMIS, "Q38_scaled"):
+            ps = [cp.Parameter((2, 2), name=f"{key}_c{i}") for i in range(5)]
+            self.par[key] = ps
+            M = ps[0] + sum(ps[i + 1] * self.x[i] for i in range(4))
+            exprs[key] = (M + M.T) / 2
+        margin = [exprs[k] - _EPS * cp.diag(cp.diag(exprs[k])) >> 0 for k in self.LMIS]
+        box = [self.x >= self.lo, self.x <= self.hi]
+        base = margin + box
+        # k_I = ω (1 + k_F): s_I x_I = ω + (ω s_F) x_F
+        rate = [self.s[3] * self.x[3] == self.w + self.ws * self.x[2]]
+        diss = [exprs["Q38_scaled"] - self.t * np.eye(2) >> 0]
+        self.feasible = cp.Problem(cp.Minimize(0), base + rate)
+        self.dissipation = cp.Problem(cp.Maximize(self.t), base + rate + diss)
+        self.min_kf = cp.Problem(
+            cp.Minimize(self.x[2]), base + rate + diss + [self.t >= self.t_min]
+        )
+        rel = cp.multiply(self.a, self.x) + self.b
+        self.rel = rel
+        self.repair = {
+            "l1": cp.Problem(cp.Minimize(cp.norm1(rel)), base),
+            "l2": cp.Problem(cp.Minimize(cp.norm2(rel)), base),
+            "linf": cp.Problem(cp.Minimize(cp.norm_inf(rel)), base),
+        }
+        for p in (self.feasible, self.dissipation, self.min_kf, *self.repair.values()):
+            assert p.is_dpp(), "synthesis problems must be DPP"
+        self.diss_scale = 1.0
+
+    # ---------------------------------------------------------------- parameter values
+    def set_problem(
+        self, bounds: PlantBounds, limits: GainLimits, gamma: float, center: np.ndarray | None = None
+    ) -> None:
+        """Bounds, limits and γ; ``center`` (physical gains) sets the variable scaling.
+
+        Without ``center`` each gain is scaled by the geometric mean of its limits (k_F by
+        that of 1 + k_F), so that the decision vector is O(1) wherever the optimum lies.
+        """
+        self.bounds = bounds
+        self.gamma = float(gamma)
+        lo = np.array([getattr(limits, n).lo for n in GAIN_NAMES])
+        hi = np.array([getattr(limits, n).hi for n in GAIN_NAMES])
+        if center is None:
+            scale = np.sqrt(np.maximum(lo, 1e-6 * hi) * hi)
+            scale[2] = math.sqrt((1.0 + lo[2]) * (1.0 + hi[2]))
+        else:
+            scale = np.array(center, dtype=float)
+            scale[2] = 1.0 + scale[2]
+        self.scale = scale
+        self.s.value = scale
+        self.lo.value = lo / scale
+        self.hi.value = hi / scale
+        self.ref = np.clip(scale, lo, hi)  # reference gains for the row scaling of the LMIs
+
+    def _set_block(self, key: str, block: str, *, normalise: bool = True, **data: Any) -> np.ndarray:
+        c = self.blocks[block].coefficients(**data)  # (5, 2, 2) in physical gains
+        c[1:] *= self.scale[:, None, None]
+        if normalise:
+            # size of each diagonal entry near the reference gains, without cancellation
+            xr = np.abs(self.ref / self.scale)
+            d = np.abs(np.diagonal(c[0])) + np.tensordot(xr, np.abs(np.diagonal(c[1:], axis1=1, axis2=2)), axes=1)
+            d = np.where(d > 0, d, 1.0)
+            S = 1.0 / np.sqrt(d)
+            c = c * np.outer(S, S)[None]
+        for p, v in zip(self.par[key], c, strict=True):
+            p.value = v
+        return c
+
+    def set_rho(self, rho: float) -> None:
+        b, g = self.bounds, self.gamma
+        lM, phi = g * b.lambda_max, g * b.phi
+        self.rho = float(rho)
+        self._set_block("Q38", "Q38", rho=rho, lambda_max=lM, phi=phi)
+        self._set_block("P40_xe_max", "P40_xe", rho=rho, beta=lM)
+        lm = b.lambda_min if b.lambda_min is not None else b.lambda_max
+        self._set_block("P40_xe_min", "P40_xe", rho=rho, beta=lm)
+        self._set_block("P40_s", "P40_s", rho=rho)
+        c = self._set_block(
+            "Q38_scaled", "Q38_scaled", normalise=False, rho=rho, lambda_max=b.lambda_max, phi=b.phi
+        )
+        for p, v in zip(self.par["Q38_scaled"], c / self.diss_scale, strict=True):
+            p.value = v
+
+    def set_rate(self, omega: float) -> None:
+        self.w.value = float(omega)
+        self.ws.value = float(omega) * self.scale[2]
+
+    def gains_value(self) -> np.ndarray:
+        x = np.asarray(self.x.value, dtype=float)
+        return x * self.scale
+
+
+@lru_cache(maxsize=4)
+def _model(_solver: str) -> _Model:
+    """One compiled model per solver, reused across calls (warm starts, no recompilation)."""
+    return _Model()
+
+
+# --------------------------------------------------------------------------- solving
+@dataclass
+class _Counter:
+    solver: str
+    options: dict[str, Any]
+    solves: int = 0
+    inaccurate: int = 0
+    failures: int = 0
+    solver_time: float = 0.0
+    last_status: str = ""
+
+
+def _solver_options(solver: str, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Stated tolerances: feasibility SOLVER_FEAS_TOL, gap SYNTHESIS_SOLVER_GAP_TOL; ``extra`` wins."""
+    if solver == "CLARABEL":
+        opts: dict[str, Any] = dict(
+            tol_feas=SOLVER_FEAS_TOL, tol_gap_abs=SYNTHESIS_SOLVER_GAP_TOL, tol_gap_rel=SYNTHESIS_SOLVER_GAP_TOL
+        )
+    else:  # SCS: one accuracy for residuals and gap
+        opts = dict(eps_abs=SOLVER_FEAS_TOL, eps_rel=SOLVER_FEAS_TOL, max_iters=200_000)
+    opts.update(extra or {})
+    return opts
+
+
+def _solve(prob: Any, cnt: _Counter) -> str:
+    """Solve; return the cvxpy status ('solver_error' when the solver raised)."""
+    import cvxpy as cp
+
+    try:
+        with warnings.catch_warnings():
+            # cvxpy's own "may be inaccurate" warning: statuses are counted here instead, and
+            # SolverInaccurateWarning is issued when an inaccurate solve is behind a result.
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
+            prob.solve(solver=cnt.solver, warm_start=True, **cnt.options)
+    except cp.error.SolverError:
+        cnt.failures += 1
+        cnt.last_status = "solver_error"
+        return "solver_error"
+    cnt.solves += 1
+    st = prob.solver_stats
+    if st is not None and st.solve_time is not None:
+        cnt.solver_time += float(st.solve_time)
+    status = str(prob.status)
+    if status.endswith("inaccurate"):
+        cnt.inaccurate += 1
+    if status in (cp.UNBOUNDED, cp.UNBOUNDED_INACCURATE):
+        raise SolverError(f"{cnt.solver} reports the design problem unbounded ({status}); this is a bug.")
+    cnt.last_status = status
+    return status
+
+
+def _ok(status: str) -> bool:
+    return status in ("optimal", "optimal_inaccurate")
+
+
+def _feasible_rate(m: _Model, cnt: _Counter, omega: float, rho: float | None = None) -> bool:
+    """Is there a certified design with force-loop rate ω (at ρ, or the best ρ for ω)?"""
+    m.set_rate(omega)
+    m.set_rho(_RHO_PER_RATE * omega if rho is None else rho)
+    return _ok(_solve(m.feasible, cnt))
+
+
+def _log_bisect(ok: Callable[[float], bool], good: float, bad: float, rtol: float) -> float:
+    """Largest value (to ``rtol``, geometric) with ``ok`` true between ``good`` (true) and ``bad``."""
+    while abs(math.log(bad / good)) > math.log1p(rtol):
+        mid = math.sqrt(good * bad)
+        if ok(mid):
+            good = mid
+        else:
+            bad = mid
+    return good
+
+
+def _rate_range(limits: GainLimits) -> tuple[float, float]:
+    """Smallest and largest ω = k_I/(1 + k_F) the limits allow, 1/s."""
+    return limits.ki.lo / (1.0 + limits.kf.hi), limits.ki.hi / (1.0 + limits.kf.lo)
+
+
+# --------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class SolveStats:
+    """Solver bookkeeping of a design.
+
+    Attributes
+    ----------
+    solver : str
+        ``"CLARABEL"`` or ``"SCS"``.
+    status : str
+        cvxpy status of the solve that produced the returned gains.
+    solves : int
+        Number of SDPs solved (bisections and sweeps included).
+    inaccurate : int
+        Of those, how many returned an ``*_inaccurate`` status.
+    failures : int
+        Solves where the solver raised (counted as infeasible points of a sweep).
+    solver_time : float
+        Sum of the solvers' own times, s.
+    wall_time : float
+        Wall time of the whole call, s.
+    """
+
+    solver: str
+    status: str
+    solves: int
+    inaccurate: int
+    failures: int
+    solver_time: float
+    wall_time: float
+
+
+@dataclass(frozen=True, eq=False)
+class TuneResult:
+    """Designed gains, their certificate and how they were found (see :data:`OBJECTIVE`).
+
+    Attributes
+    ----------
+    certified : bool
+        Always True for a returned result (otherwise :func:`tune` raises); kept for symmetry
+        with :class:`RepairResult`.
+    gains : Gains
+        The designed gains.
+    rho : float
+        The ρ of the design's certificate, 1/s.
+    objective : str
+        :data:`OBJECTIVE`.
+    force_rate : float
+        ω = k_I/(1 + k_F) of the gains, 1/s: in stiff contact the slow normal pole is ≈ −ω.
+    force_rate_max : float
+        ω*, the largest certified rate found in stage (i), 1/s.
+    robustness_required : float
+        γ = design.robustness_min used in the LMIs.
+    check : CheckResult
+        :func:`lyapforce.conditions.check` of the gains at ``rho`` and the nominal bounds.
+    robust_check : CheckResult
+        The same with λ_M and Φ multiplied by ``robustness_required``.
+    decay_rate : DecayRate
+        Worst-case (sampled) decay rate of the linearised loop over [λ_m, λ_M] × [k_min, k_max].
+    active_limits : tuple of str
+        Limits the design sits on, e.g. ``("limits.kp.max",)``.
+    stats : SolveStats
+        Solver, statuses, counts and times.
+    inaccurate : bool
+        Some solve behind the result was ``*_inaccurate`` (a SolverInaccurateWarning was issued;
+        the certificate was re-checked in numpy regardless).
+    bounds : PlantBounds
+        The bounds designed for.
+    limits : GainLimits
+        The limits designed within.
+    stiffness : (float, float)
+        ``[k_min, k_max]``, N/m.
+    """
+
+    certified: bool
+    gains: Gains
+    rho: float
+    objective: str
+    force_rate: float
+    force_rate_max: float
+    robustness_required: float
+    check: CheckResult
+    robust_check: CheckResult
+    decay_rate: DecayRate
+    active_limits: tuple[str, ...]
+    stats: SolveStats
+    inaccurate: bool
+    bounds: PlantBounds
+    limits: GainLimits
+    stiffness: tuple[float, float]
+
+    @property
+    def margins(self) -> Any:
+        """The :class:`~lyapforce.conditions.Margins` of the design at nominal bounds."""
+        return self.check.margins
+
+    @property
+    def status(self) -> str:
+        """cvxpy status of the solve that produced the gains."""
+        return self.stats.status
+
+    @property
+    def solver(self) -> str:
+        """The solver used."""
+        return self.stats.solver
+
+
+@dataclass(frozen=True)
+class GainChange:
+    """One gain's change in a repair.
+
+    Attributes
+    ----------
+    name : str
+        ``"kp"``, ``"kd"``, ``"kf"`` or ``"ki"``.
+    before, after : float
+        The value before and after.
+    relative_change : float
+        ``(after − before)/before``; for k_F that of ``k'_F = 1 + k_F``.
+    changed : bool
+        ``|relative_change| > SYNTHESIS_ACTIVE_LIMIT_RTOL``.
+    """
+
+    name: str
+    before: float
+    after: float
+    relative_change: float
+    changed: bool
+
+
+@dataclass(frozen=True, eq=False)
+class RepairResult:
+    """The nearest certified gains to a given set (see :data:`REPAIR_DISTANCE`).
+
+    Attributes
+    ----------
+    certified : bool
+        The repaired gains pass the certificate (always True for a returned result).
+    original : Gains
+        The gains given.
+    gains : Gains
+        The repaired gains (the originals when they were already certified).
+    rho : float
+        ρ of the repaired gains' certificate, 1/s.
+    distance : float
+        Norm of the relative changes (``norm``), recomputed in numpy from the two gain sets.
+    norm : str
+        ``"l1"``, ``"l2"`` or ``"linf"``.
+    changes : tuple of GainChange
+        Per gain.
+    check : CheckResult
+        Check of the repaired gains at ``rho``, nominal bounds.
+    original_check : CheckResult
+        Check of the original gains.
+    robustness_required : float
+        γ the repair certified for (λ_M, Φ scaled by it).
+    stats : SolveStats
+        Solver bookkeeping.
+    inaccurate : bool
+        Some solve behind the result was ``*_inaccurate``.
+    note : str
+        E.g. "already certified".
+    """
+
+    certified: bool
+    original: Gains
+    gains: Gains
+    rho: float
+    distance: float
+    norm: str
+    changes: tuple[GainChange, ...]
+    check: CheckResult
+    original_check: CheckResult
+    robustness_required: float
+    stats: SolveStats
+    inaccurate: bool
+    note: str = ""
+
+    @property
+    def margins(self) -> Any:
+        """The :class:`~lyapforce.conditions.Margins` of the repaired gains."""
+        return self.check.margins
+
+
+# --------------------------------------------------------------------------- helpers
+def _validate(bounds: Any, limits: Any, design: Any, solver: str) -> tuple[PlantBounds, GainLimits, DesignSpec, str]:
+    if not isinstance(bounds, PlantBounds):
+        raise SpecError("bounds", f"expected a PlantBounds, got {type(bounds).__name__}.")
+    if not isinstance(limits, GainLimits):
+        raise SpecError("limits", f"expected a GainLimits, got {type(limits).__name__}.")
+    if design is None:
+        design = DesignSpec()
+    if not isinstance(design, DesignSpec):
+        raise SpecError("design", f"expected a DesignSpec, got {type(design).__name__}.")
+    s = str(solver).upper()
+    if s not in ("CLARABEL", "SCS"):
+        raise SpecError("solver", f"unknown solver {solver!r}; use CLARABEL or SCS.")
+    for n in ("kp", "kd", "ki"):
+        if getattr(limits, n).lo <= 0:
+            raise SpecError(
+                f"limits.{n}.min",
+                f"must be > 0 for a design (got {getattr(limits, n).lo!r}); "
+                + ("the integral action is what removes the force error." if n == "ki" else "the gain must stay positive."),
+            )
+    return bounds, limits, design, s
+
+
+def _scaled(bounds: PlantBounds, gamma: float) -> PlantBounds:
+    return replace(
+        bounds,
+        lambda_max=gamma * bounds.lambda_max,
+        phi=gamma * bounds.phi,
+        source=f"{bounds.source} x {gamma:g}",
+    )
+
+
+def _gains_from(v: np.ndarray, limits: GainLimits) -> Gains:
+    """Clip to the limits and snap values within SYNTHESIS_ACTIVE_LIMIT_RTOL onto them.
+
+    The solver's interior point stops a hair inside a bound; snapping is harmless under the
+    ε margin of the LMIs, and the numpy certificate is checked afterwards anyway.
+    """
+    vals = []
+    for x, n in zip(v, GAIN_NAMES, strict=True):
+        r: Range = getattr(limits, n)
+        off = 1.0 if n == "kf" else 0.0
+        x = min(max(float(x), r.lo), r.hi)
+        if abs(x - r.lo) <= SYNTHESIS_ACTIVE_LIMIT_RTOL * (r.lo + off):
+            x = r.lo
+        elif abs(x - r.hi) <= SYNTHESIS_ACTIVE_LIMIT_RTOL * (r.hi + off):
+            x = r.hi
+        vals.append(x)
+    return Gains(*vals)
+
+
+def _active(g: Gains, limits: GainLimits) -> tuple[str, ...]:
+    out = []
+    for n in GAIN_NAMES:
+        r: Range = getattr(limits, n)
+        v = getattr(g, n)
+        off = 1.0 if n == "kf" else 0.0  # k_F is measured as k'_F = 1 + k_F
+        if abs(v - r.lo) <= SYNTHESIS_ACTIVE_LIMIT_RTOL * (r.lo + off):
+            out.append(f"limits.{n}.min")
+        if abs(v - r.hi) <= SYNTHESIS_ACTIVE_LIMIT_RTOL * (r.hi + off):
+            out.append(f"limits.{n}.max")
+    return tuple(out)
+
+
+def _stats(cnt: _Counter, t0: float) -> SolveStats:
+    return SolveStats(
+        solver=cnt.solver,
+        status=cnt.last_status,
+        solves=cnt.solves,
+        inaccurate=cnt.inaccurate,
+        failures=cnt.failures,
+        solver_time=cnt.solver_time,
+        wall_time=time.perf_counter() - t0,
+    )
+
+
+def _relaxations(limits: GainLimits, gamma: float) -> list[tuple[str, Callable[[float], tuple[GainLimits, float]], float]]:
+    """(field, f(factor) -> (limits, γ), current value) for every limit that could block."""
+
+    def lim(name: str, lo: float | None = None, hi: float | None = None) -> GainLimits:
+        r: Range = getattr(limits, name)
+        new = Range(r.lo if lo is None else lo, r.hi if hi is None else hi, f"limits.{name}")
+        return replace(limits, **{name: new})
+
+    kf_hi = limits.kf.hi
+    out: list[tuple[str, Callable[[float], tuple[GainLimits, float]], float]] = [
+        ("limits.kp.max", lambda f: (lim("kp", hi=limits.kp.hi * f), gamma), limits.kp.hi),
+        ("limits.kd.max", lambda f: (lim("kd", hi=limits.kd.hi * f), gamma), limits.kd.hi),
+        ("limits.kd.min", lambda f: (lim("kd", lo=limits.kd.lo / f), gamma), limits.kd.lo),
+        ("limits.ki.min", lambda f: (lim("ki", lo=limits.ki.lo / f), gamma), limits.ki.lo),
+        ("limits.kf.max", lambda f: (lim("kf", hi=(1 + kf_hi) * f - 1), gamma), kf_hi),
+    ]
+    if gamma > 1.0:
+        out.append(("design.robustness_min", lambda f: (limits, max(1.0, gamma / f)), gamma))
+    return out
+
+
+def _diagnose(m: _Model, cnt: _Counter, bounds: PlantBounds, limits: GainLimits, gamma: float, rho: float | None) -> InfeasibleError:
+    """Re-solve with each limit relaxed; name those that restore feasibility and by how much."""
+
+    def feasible(lim: GainLimits, gam: float) -> bool:
+        m.set_problem(bounds, lim, gam)
+        lo, hi = _rate_range(lim)
+        w = lo if rho is None else min(hi, rho / _RHO_PER_RATE)
+        if rho is not None and w < lo:
+            return False
+        return _feasible_rate(m, cnt, w, rho)
+
+    fixes: list[str] = []
+    blocking: list[str] = []
+    for name, relax, current in _relaxations(limits, gamma):
+        for top in (10.0, 1000.0):
+            try:
+                ok_top = feasible(*relax(top))
+            except SpecError:
+                ok_top = False
+            if ok_top:
+                f = _log_bisect(lambda f, _r=relax: not feasible(*_r(f)), 1.0, top, 1e-2)
+                f = f * 1.01
+                new_lim, new_gam = relax(f)
+                if name == "design.robustness_min":
+                    value = new_gam
+                    fixes.append(f"lower {name} to {value:.4g} (now {current:.4g})")
+                else:
+                    gname, side = name.split(".")[1:]
+                    value = getattr(getattr(new_lim, gname), "hi" if side == "max" else "lo")
+                    verb = "raise" if side == "max" else "lower"
+                    fixes.append(f"{verb} {name} to {value:.4g} (now {current:.4g})")
+                blocking.append(name)
+                break
+    m.set_problem(bounds, limits, gamma)
+    where = "" if rho is None else f" at the fixed design.rho = {rho:g} 1/s"
+    msg = (
+        f"no gains within the limits are certified{where} with λ_M and Φ multiplied by "
+        f"γ = {gamma:g}: (41) and (43) cap ρ below what (42) needs with k_I >= limits.ki.min "
+        f"and k_F <= limits.kf.max."
+    )
+    if fixes:
+        suggestion = "Relax one of: " + "; ".join(fixes) + "."
+    else:
+        suggestion = (
+            "No single limit (relaxed up to x1000) restores feasibility: relax several at once "
+            "(larger kp.max and kd.max, smaller ki.min)" + (", or a smaller design.robustness_min." if gamma > 1 else ".")
+        )
+        blocking = [n for n, _, _ in _relaxations(limits, gamma)]
+    return InfeasibleError(msg, blocking=tuple(blocking), suggestion=suggestion)
+
+
+def _golden_max(f: Callable[[float], float], lo: float, hi: float, n_grid: int, iters: int) -> tuple[float, float]:
+    """Maximise ``f`` over ``[lo, hi]`` in log scale: grid, then golden section around the best."""
+    if hi <= lo * (1 + 1e-12):
+        return lo, f(lo)
+    xs = np.geomspace(lo, hi, n_grid)
+    vals = np.array([f(x) for x in xs])
+    i = int(np.nanargmax(vals))
+    a = math.log(xs[max(i - 1, 0)])
+    b = math.log(xs[min(i + 1, n_grid - 1)])
+    best_x, best_v = float(xs[i]), float(vals[i])
+    g = (math.sqrt(5) - 1) / 2
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = f(math.exp(c)), f(math.exp(d))
+    for _ in range(iters):
+        if fc >= fd:
+            b, d, fd = d, c, fc
+            c = b - g * (b - a)
+            fc = f(math.exp(c))
+        else:
+            a, c, fc = c, d, fd
+            d = a + g * (b - a)
+            fd = f(math.exp(d))
+    for x, v in ((math.exp(c), fc), (math.exp(d), fd)):
+        if v > best_v:
+            best_x, best_v = x, v
+    return best_x, best_v
+
+
+# --------------------------------------------------------------------------- tune
+def tune(
+    bounds: PlantBounds,
+    limits: GainLimits,
+    *,
+    stiffness: StiffnessLike,
+    design: DesignSpec | None = None,
+    solver: str = "CLARABEL",
+    rate_backoff: float = RATE_BACKOFF,
+    solver_options: dict[str, Any] | None = None,
+) -> TuneResult:
+    r"""Design certified gains: maximise the force-loop rate, then the dissipation margin.
+
+    The objective, exactly (:data:`OBJECTIVE`):
+
+    (i) maximise the certified force-loop rate ω = k_I/(1 + k_F) (1/s) subject to the LMIs of
+        (38) and (40) with relative margin ε, at λ_M and Φ multiplied by
+        γ = ``design.robustness_min``, and every gain within ``limits`` (so
+        ``k_I >= limits.ki.min > 0``: the integral action never vanishes). For a target ω
+        the best ρ is the smallest (42) admits, ``ρ = ω(1 + ε)/(1 − ε)²``, because (41) and
+        (43) only get harder as ρ grows; ω* is found by bisection on ω, one SDP per step.
+    (ii) fix ω = (1 − ``rate_backoff``)·ω* and sweep ρ (DPP Parameter; grid, then golden
+         section in log ρ) maximising the scaled dissipation margin
+         ``λ_min(D⁻¹ Q38 D⁻¹)``, D = diag(1, ρ), at the nominal bounds (N·s/m).
+    (iii) at that ρ, keeping that margin (to 1e-6), minimise k_F (k_I = ω(1 + k_F) follows):
+          the least force-error gain amplifies sensor noise least and keeps the stiff contact
+          mode ``β s² + k_D s + (1 + k_F) k`` best damped.
+
+    Why ω: in stiff contact the normal loop ``β s³ + k_D s² + (k_P + k'_F k) s + k_I k`` has
+    its slow pole at ≈ −ω, so ω is the speed at which the force error dies out; (42) caps it
+    below ρ and (41), (43) cap ρ. The worst-case linearised decay rate over the
+    inertia/stiffness box is reported too (:func:`~lyapforce.conditions.linearized_decay_rate`).
+
+    Parameters
+    ----------
+    bounds : PlantBounds
+        λ_M, Φ and (for the decay rate and the β = λ_m block) λ_m, kg.
+    limits : GainLimits
+        Admissible range of each gain; ``kp``, ``kd`` and ``ki`` minima must be > 0.
+    stiffness : Environment or (float, float)
+        ``[k_min, k_max]``, N/m.
+    design : DesignSpec, optional
+        ``robustness_min`` (γ >= 1) and optionally a fixed ``rho``.
+    solver : str
+        ``"CLARABEL"`` (default) or ``"SCS"``.
+    rate_backoff : float
+        Fraction of ω* given up in stage (ii), in [0, 1).
+    solver_options : dict, optional
+        Extra solver settings, overriding the stated tolerances (Clarabel: ``tol_feas =
+        SOLVER_FEAS_TOL``, ``tol_gap_abs = tol_gap_rel = SYNTHESIS_SOLVER_GAP_TOL``; SCS:
+        ``eps_abs = eps_rel = SOLVER_FEAS_TOL``).
+
+    Returns
+    -------
+    TuneResult
+
+    Raises
+    ------
+    InfeasibleError
+        When no gains within the limits are certified; names the blocking limits and by how
+        much to relax each.
+    CertificateError
+        When the solver's answer fails the numpy certificate (it is never reported certified).
+    SpecError
+        For invalid arguments.
+
+    Warns
+    -----
+    SolverInaccurateWarning
+        When a solve behind the result returned ``optimal_inaccurate``.
+    """
+    t0 = time.perf_counter()
+    bounds, limits, design, solver = _validate(bounds, limits, design, solver)
+    kpair = stiffness_pair(stiffness)
+    if kpair is None:
+        raise SpecError("stiffness", "tune needs the stiffness range (k_min, k_max) in N/m.")
+    rb = float(rate_backoff)
+    if not (0.0 <= rb < 1.0):
+        raise SpecError("rate_backoff", f"must be in [0, 1), got {rate_backoff!r}.")
+    gamma = design.robustness_min
+    m = _model(solver)
+    cnt = _Counter(solver=solver, options=_solver_options(solver, solver_options))
+    m.set_problem(bounds, limits, gamma)
+    m.diss_scale = 1.0
+    w_lo, w_hi = _rate_range(limits)
+    fixed = design.rho
+    if fixed is not None:
+        w_hi = min(w_hi, fixed / _RHO_PER_RATE)
+        if w_hi < w_lo:
+            raise InfeasibleError(
+                f"design.rho = {fixed:g} 1/s is below the smallest force-loop rate the limits allow "
+                f"(k_I/(1+k_F) >= {w_lo:.4g} 1/s), so (42) cannot hold.",
+                blocking=("design.rho", "limits.ki.min", "limits.kf.max"),
+                suggestion="Raise design.rho, lower limits.ki.min or raise limits.kf.max.",
+            )
+
+    def ok_rate(w: float) -> bool:
+        return _feasible_rate(m, cnt, w, fixed)
+
+    # ---- stage (i): the largest certified rate ω*
+    if not ok_rate(w_lo):
+        raise _diagnose(m, cnt, bounds, limits, gamma, fixed)
+    w_star = w_hi if ok_rate(w_hi) else _log_bisect(ok_rate, w_lo, w_hi, SYNTHESIS_BISECTION_RTOL)
+
+    # ---- stage (ii): at ω = (1 − δ) ω*, the ρ with the largest dissipation margin
+    w = max(w_lo, (1.0 - rb) * w_star)
+    m.set_rate(w)
+    rho_lo = _RHO_PER_RATE * w
+    if fixed is not None:
+        rho_lo = rho_hi = fixed
+    else:
+
+        def ok_rho(r: float) -> bool:
+            m.set_rho(r)
+            return _ok(_solve(m.feasible, cnt))
+
+        good, top = rho_lo, _RHO_PER_RATE * w_star * 1.01
+        for _ in range(80):
+            if not ok_rho(top):
+                break
+            good, top = top, 2.0 * top
+        else:
+            raise SolverError("the feasible ρ range appears unbounded; this is a bug.")
+        rho_hi = max(_log_bisect(ok_rho, good, top, SYNTHESIS_BISECTION_RTOL), rho_lo)
+
+    # normalise the objective LMI so that t is O(1)
+    m.set_rho(math.sqrt(rho_lo * rho_hi))
+    q = m.blocks["Q38_scaled"].coefficients(rho=m.rho, lambda_max=bounds.lambda_max, phi=bounds.phi)
+    ref = q[0] + np.tensordot(m.ref, q[1:], axes=1)
+    m.diss_scale = float(max(np.abs(np.diag(ref)).max(), 1e-12))
+
+    def diss(r: float) -> float:
+        m.set_rho(r)
+        st = _solve(m.dissipation, cnt)
+        return float(m.t.value) if _ok(st) and m.t.value is not None else -np.inf
+
+    rho_best, t_best = _golden_max(diss, rho_lo, rho_hi, 9, 20)
+    if not np.isfinite(t_best):
+        raise _diagnose(m, cnt, bounds, limits, gamma, fixed)
+
+    # ---- stage (iii): smallest k_F at that ρ, keeping 99.9 % of the margin
+    m.set_rho(rho_best)
+    m.t_min.value = t_best - 1e-6 * abs(t_best)
+    status = _solve(m.min_kf, cnt)
+    if not _ok(status):
+        status = _solve(m.dissipation, cnt)
+        if not _ok(status):
+            raise SolverError(f"{solver} failed at the chosen ρ = {rho_best:g} 1/s (status {status}).")
+    inaccurate = status.endswith("inaccurate")
+    gains = _gains_from(m.gains_value(), limits)
+    return _finish_tune(gains, rho_best, w_star, gamma, bounds, limits, kpair, cnt, t0, inaccurate)
+
+
+def _finish_tune(
+    gains: Gains,
+    rho: float,
+    w_star: float,
+    gamma: float,
+    bounds: PlantBounds,
+    limits: GainLimits,
+    kpair: tuple[float, float],
+    cnt: _Counter,
+    t0: float,
+    inaccurate: bool,
+) -> TuneResult:
+    res = check(gains, bounds, rho=rho, stiffness=kpair)
+    rob = check(gains, _scaled(bounds, gamma), rho=rho, stiffness=kpair)
+    if not (res.certified and rob.certified):
+        bad = res if not res.certified else rob
+        raise CertificateError(
+            f"the designed gains {gains} fail the numpy certificate at ρ = {rho:.6g} 1/s"
+            + ("" if res.certified else " (nominal bounds)")
+            + f": {bad.reason}"
+        )
+    if inaccurate:
+        warnings.warn(
+            f"{cnt.solver} returned an inaccurate solution; the gains pass the numpy certificate "
+            "but the optimum may be off.",
+            SolverInaccurateWarning,
+            stacklevel=3,
+        )
+    return TuneResult(
+        certified=True,
+        gains=gains,
+        rho=rho,
+        objective=OBJECTIVE,
+        force_rate=gains.ki / (1.0 + gains.kf),
+        force_rate_max=w_star,
+        robustness_required=gamma,
+        check=res,
+        robust_check=rob,
+        decay_rate=linearized_decay_rate(gains, bounds, kpair),
+        active_limits=_active(gains, limits),
+        stats=_stats(cnt, t0),
+        inaccurate=inaccurate,
+        bounds=bounds,
+        limits=limits,
+        stiffness=kpair,
+    )
+
+
+# --------------------------------------------------------------------------- repair
+def relative_changes(before: Gains, after: Gains) -> np.ndarray:
+    """The relative changes of :data:`REPAIR_DISTANCE`, ordered as :data:`GAIN_NAMES`.
+
+    Parameters
+    ----------
+    before, after : Gains
+        The two gain sets.
+
+    Returns
+    -------
+    (4,) ndarray
+        ``(kp−kp0)/kp0, (kd−kd0)/kd0, (k'_F−k'_F0)/k'_F0, (ki−ki0)/ki0`` with ``k'_F = 1 + k_F``.
+    """
+    b = np.array([before.kp, before.kd, 1.0 + before.kf, before.ki])
+    a = np.array([after.kp, after.kd, 1.0 + after.kf, after.ki])
+    return (a - b) / b
+
+
+def _norm(v: np.ndarray, norm: str) -> float:
+    return float({"l1": np.sum(np.abs(v)), "l2": np.linalg.norm(v), "linf": np.max(np.abs(v))}[norm])
+
+
+def _wide_limits(g: Gains) -> GainLimits:
+    """Default repair limits: three decades either side of each given gain."""
+    f = 1e3
+    return GainLimits(
+        kp=Range(g.kp / f, g.kp * f, "limits.kp"),
+        kd=Range(g.kd / f, g.kd * f, "limits.kd"),
+        kf=Range(0.0, (1.0 + g.kf) * f, "limits.kf"),
+        ki=Range(g.ki / f, g.ki * f, "limits.ki"),
+    )
+
+
+def repair(
+    gains: Gains,
+    bounds: PlantBounds,
+    limits: GainLimits | None = None,
+    *,
+    robustness: float = 1.0,
+    stiffness: StiffnessLike = None,
+    norm: str = "l1",
+    solver: str = "CLARABEL",
+    solver_options: dict[str, Any] | None = None,
+) -> RepairResult:
+    r"""The nearest certified gains, in a scale-aware distance (:data:`REPAIR_DISTANCE`).
+
+    Minimises ``‖r‖`` with ``r = ((k_P−k_P⁰)/k_P⁰, (k_D−k_D⁰)/k_D⁰, (k'_F−k'_F⁰)/k'_F⁰,
+    (k_I−k_I⁰)/k_I⁰)``, ``k'_F = 1 + k_F`` (k_F may be 0), subject to the LMIs of (38) and
+    (40) with relative margin ε at λ_M, Φ multiplied by ``robustness``, and the limits. For
+    each ρ this is an SDP; ρ is swept (DPP Parameter: grid, then golden section in log ρ) over
+    the range where the limits admit certified gains. The 1-norm (default) tends to change as
+    few gains as possible. Gains already certified (at that robustness) are returned unchanged.
+
+    Parameters
+    ----------
+    gains : Gains
+        The gains to repair.
+    bounds : PlantBounds
+        λ_M, Φ (and λ_m), kg.
+    limits : GainLimits, optional
+        Where the repaired gains may lie; default three decades either side of each gain.
+    robustness : float
+        γ >= 1 to certify for (1: just certified, with the LMI margin).
+    stiffness : Environment or (float, float), optional
+        ``[k_min, k_max]`` for the certificate's k-scaled blocks, N/m.
+    norm : str
+        ``"l1"`` (default), ``"l2"`` or ``"linf"``.
+    solver : str
+        ``"CLARABEL"`` (default) or ``"SCS"``.
+    solver_options : dict, optional
+        Extra solver settings (see :func:`tune`).
+
+    Returns
+    -------
+    RepairResult
+
+    Raises
+    ------
+    InfeasibleError
+        When no gains within the limits are certified (names the blocking limits).
+    CertificateError
+        When the solver's answer fails the numpy certificate.
+    SpecError
+        For invalid arguments.
+    """
+    t0 = time.perf_counter()
+    g0 = gains if isinstance(gains, Gains) else Gains(**gains)
+    if limits is None:
+        limits = _wide_limits(g0)
+    gam = float(robustness)
+    if not (math.isfinite(gam) and gam >= 1.0):
+        raise SpecError("robustness", f"must be >= 1, got {robustness!r}.")
+    bounds, limits, _, solver = _validate(bounds, limits, DesignSpec(robustness_min=gam), solver)
+    if norm not in ("l1", "l2", "linf"):
+        raise SpecError("norm", f"unknown norm {norm!r}; use l1, l2 or linf.")
+    kpair = stiffness_pair(stiffness)
+    cnt = _Counter(solver=solver, options=_solver_options(solver, solver_options))
+    before = check(g0, bounds, stiffness=kpair)
+    robust_before = check(g0, _scaled(bounds, gam), stiffness=kpair) if gam > 1 else before
+    if before.certified and robust_before.certified and limits.contains(g0):
+        changes = tuple(GainChange(n, getattr(g0, n), getattr(g0, n), 0.0, False) for n in GAIN_NAMES)
+        return RepairResult(
+            certified=True,
+            original=g0,
+            gains=g0,
+            rho=before.rho,
+            distance=0.0,
+            norm=norm,
+            changes=changes,
+            check=before,
+            original_check=before,
+            robustness_required=gam,
+            stats=_stats(cnt, t0),
+            inaccurate=False,
+            note="already certified; nothing changed",
+        )
+    m = _model(solver)
+    m.set_problem(bounds, limits, gam, center=g0.as_array())
+    m.diss_scale = 1.0
+    g0v = np.array([g0.kp, g0.kd, 1.0 + g0.kf, g0.ki])
+    a = m.scale / g0v
+    b = -np.ones(4)
+    b[2] = 1.0 / g0v[2] - 1.0  # (1 + s x − k'_F0)/k'_F0
+    m.a.value = a
+    m.b.value = b
+    prob = m.repair[norm]
+
+    # the ρ range where the limits admit certified gains: [ρ(ω_min), sup]
+    w_lo, _ = _rate_range(limits)
+    rho_lo = _RHO_PER_RATE * w_lo
+    if not _feasible_rate(m, cnt, w_lo):
+        raise _diagnose(m, cnt, bounds, limits, gam, None)
+
+    def ok_rho(r: float) -> bool:
+        m.set_rho(r)
+        return _ok(_solve(prob, cnt))
+
+    good, top = rho_lo, 2.0 * rho_lo
+    for _ in range(80):
+        if not ok_rho(top):
+            break
+        good, top = top, 2.0 * top
+    else:
+        raise SolverError("the feasible ρ range appears unbounded; this is a bug.")
+    rho_hi = max(_log_bisect(ok_rho, good, top, SYNTHESIS_BISECTION_RTOL), rho_lo)
+
+    def neg_dist(r: float) -> float:
+        m.set_rho(r)
+        st = _solve(prob, cnt)
+        return -float(prob.value) if _ok(st) and prob.value is not None else -np.inf
+
+    n_grid = int(min(41, max(9, 4 * math.log10(rho_hi / rho_lo) + 5)))
+    rho_best, v = _golden_max(neg_dist, rho_lo, rho_hi, n_grid, 25)
+    if not np.isfinite(v):
+        raise _diagnose(m, cnt, bounds, limits, gam, None)
+    m.set_rho(rho_best)
+    status = _solve(prob, cnt)
+    if not _ok(status):
+        raise SolverError(f"{solver} failed at the chosen ρ = {rho_best:g} 1/s (status {status}).")
+    inaccurate = status.endswith("inaccurate")
+    g1 = _gains_from(m.gains_value(), limits)
+    res = check(g1, bounds, rho=rho_best, stiffness=kpair)
+    rob = check(g1, _scaled(bounds, gam), rho=rho_best, stiffness=kpair) if gam > 1 else res
+    if not (res.certified and rob.certified):
+        bad = res if not res.certified else rob
+        raise CertificateError(f"the repaired gains {g1} fail the numpy certificate at ρ = {rho_best:.6g} 1/s: {bad.reason}")
+    if inaccurate:
+        warnings.warn(
+            f"{solver} returned an inaccurate solution; the repaired gains pass the numpy "
+            "certificate but may not be the nearest.",
+            SolverInaccurateWarning,
+            stacklevel=2,
+        )
+    r = relative_changes(g0, g1)
+    changes = tuple(
+        GainChange(n, getattr(g0, n), getattr(g1, n), float(ri), bool(abs(ri) > SYNTHESIS_ACTIVE_LIMIT_RTOL))
+        for n, ri in zip(GAIN_NAMES, r, strict=True)
+    )
+    return RepairResult(
+        certified=True,
+        original=g0,
+        gains=g1,
+        rho=rho_best,
+        distance=_norm(r, norm),
+        norm=norm,
+        changes=changes,
+        check=res,
+        original_check=before,
+        robustness_required=gam,
+        stats=_stats(cnt, t0),
+        inaccurate=inaccurate,
+        note="",
+    )

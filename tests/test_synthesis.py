@@ -1,0 +1,287 @@
+"""Tests of lyapforce.synthesis: the SDP building blocks, tune, repair, errors and warnings."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+
+import numpy as np
+import pytest
+
+from lyapforce import (
+    CertificateError,
+    DesignSpec,
+    GainLimits,
+    Gains,
+    InfeasibleError,
+    Range,
+    SolverInaccurateWarning,
+    SpecError,
+    load_problem,
+)
+from lyapforce import synthesis as syn
+from lyapforce.conditions import check
+from lyapforce.symbolic import derive, numeric_forms
+from lyapforce.tolerances import SYNTHESIS_LMI_MARGIN
+
+EXAMPLES = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples"
+
+
+@pytest.fixture(scope="module")
+def point_mass():
+    return load_problem(EXAMPLES / "point_mass.toml")
+
+
+@pytest.fixture(scope="module")
+def tuned(point_mass):
+    p = point_mass
+    return syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design)
+
+
+def ref_upper(kp, kd, lM, phi):
+    """Hand-typed min(ρ_41, ρ_43)."""
+    return np.minimum(kd / (lM + phi / 2 + kd**2 / (4 * kp)), np.sqrt(kp / lM))
+
+
+# --------------------------------------------------------------------------- building blocks
+def test_window_structure_used_by_the_design(rng):
+    """(42) is the only lower bound on ρ; (41), (43) the only upper bounds; slacks monotone in ρ."""
+    d = derive()
+    assert set(d.rho_window.lower) == {"42"}
+    assert set(d.rho_window.upper) == {"41", "43"}
+    nf = numeric_forms()
+    N = 500
+    kw = dict(
+        kp=rng.uniform(1, 1e4, N), kd=rng.uniform(1, 1e3, N), kf=rng.uniform(0, 10, N),
+        ki=rng.uniform(0.1, 50, N), lambda_max=rng.uniform(0.5, 50, N), phi=rng.uniform(0, 50, N),
+    )
+    r1 = rng.uniform(0.01, 50, N)
+    r2 = r1 * rng.uniform(1.01, 3, N)
+    assert np.all(nf.slack["42"](rho=r2, **kw) > nf.slack["42"](rho=r1, **kw))
+    for eq in ("41", "43"):
+        assert np.all(nf.slack[eq](rho=r2, **kw) < nf.slack[eq](rho=r1, **kw))
+
+
+@pytest.mark.parametrize("block", ["Q38", "P40_xe", "P40_s"])
+def test_affine_split_reproduces_the_blocks(block, rng):
+    parts = syn._affine_blocks()[block]
+    nf = numeric_forms()
+    for _ in range(20):
+        g = dict(kp=rng.uniform(1, 1e4), kd=rng.uniform(1, 1e3), kf=rng.uniform(0, 5), ki=rng.uniform(0.1, 50))
+        data = dict(rho=rng.uniform(0.1, 30), lambda_max=rng.uniform(1, 40), phi=rng.uniform(0, 20), beta=rng.uniform(1, 40))
+        c = parts.coefficients(**data)
+        M = c[0] + sum(c[i + 1] * g[n] for i, n in enumerate(syn.GAIN_NAMES))
+        ref = nf.blocks[block](**g, **data)
+        assert np.abs(M - ref).max() <= 1e-12 * max(1.0, np.abs(ref).max())
+
+
+def test_scaled_dissipation_block_is_the_congruence(rng):
+    parts = syn._affine_blocks()["Q38_scaled"]
+    nf = numeric_forms()
+    g = dict(kp=1234.0, kd=87.0, kf=0.3, ki=2.0)
+    data = dict(rho=3.7, lambda_max=6.0, phi=4.0)
+    c = parts.coefficients(**data)
+    M = c[0] + sum(c[i + 1] * g[n] for i, n in enumerate(syn.GAIN_NAMES))
+    D = np.diag([1.0, 1.0 / data["rho"]])
+    assert np.allclose(M, D @ nf.blocks["Q38"](**g, **data) @ D, rtol=1e-12)
+
+
+def test_margin_on_42_gives_rho_per_rate():
+    """With k_I = ω k'_F, the (42) block ⪰ ε Diag iff ρ >= ω/(1−ε)²."""
+    eps = SYNTHESIS_LMI_MARGIN
+    w, kfp = 3.0, 2.5
+
+    def ok(rho):
+        M = np.array([[rho * w * kfp, w * kfp], [w * kfp, kfp]])
+        return np.linalg.eigvalsh(M - eps * np.diag(np.diag(M)))[0] >= -1e-12
+
+    edge = w / (1 - eps) ** 2
+    assert ok(edge * (1 + 1e-9)) and not ok(edge * (1 - 1e-6))
+    assert syn._RHO_PER_RATE * w > edge
+
+
+# --------------------------------------------------------------------------- tune
+def test_tune_point_mass_certified_within_limits(tuned, point_mass):
+    r, p = tuned, point_mass
+    assert r.certified and r.check.certified and r.robust_check.certified
+    assert p.limits.contains(r.gains)
+    assert r.gains.ki >= p.limits.ki.lo > 0
+    assert r.margins.robustness >= p.design.robustness_min
+    assert r.force_rate == pytest.approx(r.gains.ki / (1 + r.gains.kf), rel=1e-12)
+    assert r.force_rate == pytest.approx((1 - syn.RATE_BACKOFF) * r.force_rate_max, rel=1e-6)
+    assert r.check.rho_interval is not None
+    lo, hi = r.check.rho_interval
+    assert lo < r.rho < hi
+    assert r.stats.status == "optimal" and r.status == "optimal" and r.solver == "CLARABEL"
+    assert r.decay_rate.rate > 0
+    assert r.objective == syn.OBJECTIVE
+    for name in r.active_limits:
+        gname, side = name.split(".")[1:]
+        rng_ = getattr(p.limits, gname)
+        assert getattr(r.gains, gname) == (rng_.hi if side == "max" else rng_.lo)
+
+
+def test_tune_rate_is_the_optimum(tuned, point_mass):
+    """ω* against a brute-force scan of min(ρ_41, ρ_43) at γλ_M, γΦ over the (k_P, k_D) box."""
+    p = point_mass
+    g = p.design.robustness_min
+    kp = np.geomspace(p.limits.kp.lo, p.limits.kp.hi, 400)
+    kd = np.geomspace(p.limits.kd.lo, p.limits.kd.hi, 400)
+    up = ref_upper(kp[None, :], kd[:, None], g * p.bounds.lambda_max, g * p.bounds.phi)
+    w_ref = min(up.max(), p.limits.ki.hi / (1 + p.limits.kf.lo))
+    # the LMI margin ε costs O(ε) of the rate; the scan resolution ~0.3 %
+    assert tuned.force_rate_max == pytest.approx(w_ref, rel=1e-2)
+    assert tuned.force_rate_max <= w_ref * (1 + 1e-3)
+
+
+def test_tune_default_problem_is_certified_within_limits():
+    from lyapforce.bounds import plant_bounds_for
+    from lyapforce.spec import default_problem
+
+    p = default_problem()
+    b = plant_bounds_for(p, show_progress=False).to_plant_bounds()
+    r = syn.tune(b, p.limits, stiffness=p.environment, design=p.design)
+    assert r.certified and r.robust_check.certified
+    assert p.limits.contains(r.gains)
+    assert r.margins.robustness >= p.design.robustness_min
+    assert r.gains.ki >= p.limits.ki.lo
+
+
+def test_tune_fixed_rho(point_mass):
+    p = point_mass
+    r = syn.tune(p.bounds, p.limits, stiffness=p.environment, design=DesignSpec(robustness_min=1.2, rho=5.0))
+    assert r.rho == 5.0 and r.check.certified
+    assert r.force_rate < 5.0
+
+
+def test_tune_infeasible_names_the_blocking_limit_and_the_fix_works(point_mass):
+    p = point_mass
+    tight = dataclasses.replace(p.limits, kp=Range(50.0, 300.0, "limits.kp"), ki=Range(40.0, 50.0, "limits.ki"))
+    with pytest.raises(InfeasibleError, match="no gains within the limits") as info:
+        syn.tune(p.bounds, tight, stiffness=p.environment, design=p.design)
+    err = info.value
+    assert "limits.kp.max" in err.blocking and "limits.ki.min" in err.blocking
+    m = re.search(r"raise limits\.kp\.max to ([0-9.e+]+)", err.suggestion)
+    assert m, err.suggestion
+    fixed = dataclasses.replace(tight, kp=Range(50.0, float(m.group(1)), "limits.kp"))
+    r = syn.tune(p.bounds, fixed, stiffness=p.environment, design=p.design)
+    assert r.certified and fixed.contains(r.gains)
+
+
+def test_tune_inaccurate_status_warns(point_mass, monkeypatch):
+    p = point_mass
+    real = syn._solve
+
+    def fake(prob, cnt):
+        st = real(prob, cnt)
+        return "optimal_inaccurate" if st == "optimal" and prob is syn._model("CLARABEL").min_kf else st
+
+    monkeypatch.setattr(syn, "_solve", fake)
+    with pytest.warns(SolverInaccurateWarning, match="inaccurate"):
+        r = syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design)
+    assert r.inaccurate and r.check.certified
+
+
+def test_tune_never_reports_a_failing_certificate(point_mass, monkeypatch):
+    p = point_mass
+    real = syn.check
+
+    def broken(gains, bounds, **kw):
+        return dataclasses.replace(real(gains, bounds, **kw), certified=False, reason="forced for the test")
+
+    monkeypatch.setattr(syn, "check", broken)
+    with pytest.raises(CertificateError, match="forced for the test"):
+        syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        (dict(limits=GainLimits(ki=Range(0.0, 10.0, "limits.ki"))), "limits.ki.min"),
+        (dict(solver="MOSEK"), "solver"),
+        (dict(rate_backoff=1.0), "rate_backoff"),
+        (dict(stiffness=None), "stiffness"),
+        (dict(stiffness=(10.0, 1.0)), "k_min"),
+        (dict(bounds={"lambda_max": 1.0}), "bounds"),
+    ],
+    ids=["ki-min-zero", "unknown-solver", "backoff", "no-stiffness", "k-swapped", "bounds-type"],
+)
+def test_tune_bad_input(point_mass, kwargs, match):
+    args = dict(bounds=point_mass.bounds, limits=point_mass.limits, stiffness=(1e4, 4e4))
+    args.update(kwargs)
+    with pytest.raises(SpecError, match=match):
+        syn.tune(args.pop("bounds"), args.pop("limits"), **args)
+
+
+def test_design_spec_rejects_robustness_below_one():
+    with pytest.raises(SpecError, match="robustness_min"):
+        DesignSpec(robustness_min=0.5)
+
+
+# --------------------------------------------------------------------------- repair
+BAD = Gains(kp=200.0, kd=20.0, kf=0.0, ki=50.0)
+
+
+@pytest.mark.parametrize("norm", ["l1", "l2", "linf"], ids=["l1", "l2", "linf"])
+def test_repair_moves_into_the_certified_region_by_the_reported_amount(point_mass, norm):
+    b = point_mass.bounds
+    assert not check(BAD, b).certified
+    r = syn.repair(BAD, b, norm=norm, stiffness=(1e4, 4e4))
+    assert r.certified and r.check.certified and not r.original_check.certified
+    rel = syn.relative_changes(BAD, r.gains)
+    expected = {"l1": np.abs(rel).sum(), "l2": np.linalg.norm(rel), "linf": np.abs(rel).max()}[norm]
+    assert r.distance == pytest.approx(expected, rel=1e-12)
+    for c, v in zip(r.changes, rel, strict=True):
+        assert c.relative_change == pytest.approx(v, rel=1e-12, abs=1e-15)
+        assert c.before == getattr(BAD, c.name) and c.after == getattr(r.gains, c.name)
+    # nearest: 90 % of the way (gains are affine in the relative changes) is not yet certified
+    g0, g1 = BAD.as_array(), r.gains.as_array()
+    mid = Gains(*(g0 + 0.9 * (g1 - g0)))
+    assert not check(mid, b).certified
+
+
+def test_repair_l1_changes_few_gains(point_mass):
+    r = syn.repair(BAD, point_mass.bounds)
+    assert sum(c.changed for c in r.changes) == 1
+    assert [c.name for c in r.changes if c.changed] == ["ki"]
+
+
+def test_repair_with_limits_and_robustness(point_mass):
+    p = point_mass
+    r = syn.repair(BAD, p.bounds, p.limits, robustness=1.5)
+    assert r.certified and p.limits.contains(r.gains)
+    assert r.check.margins.robustness >= 1.5
+
+
+def test_repair_of_certified_gains_changes_nothing(point_mass):
+    good = Gains(kp=2000, kd=200, kf=1, ki=5)
+    r = syn.repair(good, point_mass.bounds)
+    assert r.gains == good and r.distance == 0.0 and "already certified" in r.note
+
+
+def test_repair_bad_input(point_mass):
+    with pytest.raises(SpecError, match="norm"):
+        syn.repair(BAD, point_mass.bounds, norm="l3")
+    with pytest.raises(SpecError, match="robustness"):
+        syn.repair(BAD, point_mass.bounds, robustness=0.9)
+    with pytest.raises(SpecError, match="gains.kp"):
+        syn.repair(Gains(kp=-1, kd=1, kf=0, ki=1), point_mass.bounds)
+
+
+def test_repair_infeasible_limits(point_mass):
+    tight = GainLimits(
+        kp=Range(50.0, 100.0, "limits.kp"), kd=Range(5.0, 10.0, "limits.kd"),
+        kf=Range(0.0, 0.5, "limits.kf"), ki=Range(40.0, 50.0, "limits.ki"),
+    )
+    with pytest.raises(InfeasibleError, match="no gains within the limits"):
+        syn.repair(BAD, point_mass.bounds, tight)
+
+
+def test_solver_scs_agrees_with_clarabel(tuned, point_mass):
+    p = point_mass
+    r = syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design, solver="SCS",
+                 solver_options=dict(eps_abs=1e-7, eps_rel=1e-7))
+    assert r.certified
+    assert r.force_rate_max == pytest.approx(tuned.force_rate_max, rel=1e-2)
+    assert math.isfinite(r.stats.solver_time)
