@@ -107,7 +107,7 @@ def _campaign_rate(problem, workers: int, runs: int) -> float:
     from lyapforce.campaign import run_campaign
 
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                      dashboard_address=None, silence_logs=50) as cluster:
+                      dashboard_address=":0", silence_logs=50) as cluster:
         # Warm the workers (imports, robot model) before timing.
         run_campaign(problem, GAINS, runs=workers, scheduler=cluster.scheduler_address,
                      duration=0.1, show_progress=False)

@@ -553,7 +553,7 @@ def _run_dask(
         else:
             cluster = LocalCluster(
                 n_workers=max(workers, 1), threads_per_worker=1, processes=True,
-                dashboard_address=None, silence_logs=50,
+                dashboard_address=":0", silence_logs=50,
             )
             client = Client(cluster)
             label = "LocalCluster"

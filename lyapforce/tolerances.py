@@ -73,8 +73,8 @@ SETTLING_FORCE_ATOL = 1e-2
 #: (a run that starts touching the undeformed plane has penetration exactly 0).
 CONTACT_DEPTH_ATOL = 1e-9
 
-#: Largest increase of V between consecutive samples, relative to V(0), still accepted as
-#: "V non-increasing" (integration error of a continuous-time RK4 run).
+#: Largest increase of V between consecutive samples, relative to max |V| over the run, still
+#: accepted as "V non-increasing" (integration error of a continuous-time RK4 run).
 V_INCREASE_RTOL = 1e-6
 
 #: A run is stopped as diverged when the operational point leaves this ball around x_inf, m.
