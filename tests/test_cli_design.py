@@ -1,0 +1,152 @@
+"""``lyapforce check``, ``tune`` and ``repair``: output, JSON schema, exit codes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from lyapforce.cli import app
+from lyapforce.spec import GainLimits, Gains, Range
+
+runner = CliRunner()
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+POINT = str(EXAMPLES / "point_mass.toml")
+GOOD = ["--kp", "2000", "--kd", "200", "--kf", "1", "--ki", "5"]
+BAD = ["--kp", "200", "--kd", "20", "--kf", "0", "--ki", "50"]
+BOUNDS = ["--lambda-max", "6", "--phi", "4"]
+
+
+def run(args):
+    return runner.invoke(app, args)
+
+
+@pytest.mark.parametrize(
+    ("gains", "certified"), [(GOOD, True), (BAD, False)], ids=["certified", "not-certified"]
+)
+def test_check_json_schema_and_exit_zero(gains, certified):
+    res = run(["check", *gains, *BOUNDS, "--lambda-min", "2", "--k-min", "1e4", "--k-max", "4e4", "--json"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    for key in ("certified", "rho_interval", "rho", "conditions", "margins"):
+        assert key in doc
+    assert doc["certified"] is certified
+    assert set(doc["conditions"]) == {"41", "42", "43"}
+    for c in doc["conditions"].values():
+        assert isinstance(c["holds"], bool) and isinstance(c["slack"], float)
+    assert {"dissipation", "robustness"} <= set(doc["margins"])
+    if certified:
+        lo, hi = doc["rho_interval"]
+        assert lo < doc["rho"] < hi
+    else:
+        assert doc["rho_interval"] is None
+        assert doc["reason"]
+
+
+def test_check_text_output():
+    res = run(["check", *GOOD, *BOUNDS])
+    assert res.exit_code == 0
+    assert "verdict: CERTIFIED" in res.stdout
+    assert "ρ window: (2.5, 15.3846) 1/s" in res.stdout
+    for eq in ("(41)", "(42)", "(43)"):
+        assert eq in res.stdout
+    assert "robustness γ*" in res.stdout
+    res = run(["check", *BAD, *BOUNDS])
+    assert res.exit_code == 0 and "NOT certified" in res.stdout and "ρ window: empty" in res.stdout
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--kp", "-1", "--kd", "1", "--kf", "0", "--ki", "1", *BOUNDS], "gains.kp"),
+        (["--kp", "nan", "--kd", "1", "--kf", "0", "--ki", "1", *BOUNDS], "gains.kp"),
+        ([*GOOD, "--lambda-max", "6", "--phi", "-1"], "bounds.phi"),
+        ([*GOOD, *BOUNDS, "--lambda-min", "7"], "bounds.lambda_min"),
+        ([*GOOD, *BOUNDS, "--rho", "-1"], "rho"),
+        ([*GOOD, *BOUNDS, "--k-min", "10", "--k-max", "1"], "k_min"),
+    ],
+    ids=["kp<0", "kp-nan", "phi<0", "lm>lM", "rho<0", "k-swapped"],
+)
+def test_check_bad_input_exit_two_without_traceback(args, message):
+    res = run(["check", *args])
+    assert res.exit_code == 2
+    assert message in res.output and "error:" in res.output
+    assert "Traceback" not in res.output
+
+
+def test_check_missing_option_is_a_usage_error():
+    res = run(["check", "--kp", "1"])
+    assert res.exit_code == 2
+
+
+def test_tune_point_mass_json():
+    res = run(["tune", POINT, "--json", "--quiet"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    g = Gains(**doc["gains"])
+    lim = GainLimits(
+        kp=Range(50, 4000, "limits.kp"), kd=Range(5, 400, "limits.kd"),
+        kf=Range(0, 5, "limits.kf"), ki=Range(0.5, 50, "limits.ki"),
+    )
+    assert lim.contains(g)
+    assert doc["certified"] is True and doc["check"]["certified"] is True
+    assert doc["margins"]["robustness"] >= 1.5
+    assert doc["objective"].startswith("Lexicographic")
+    assert isinstance(doc["active_limits"], list)
+
+
+def test_tune_default_problem_text():
+    res = run(["tune", "--quiet"])
+    assert res.exit_code == 0, res.output
+    for text in ("problem: ur5-table", "gains (certified)", "active limits:", "ρ =", "objective:", "robustness γ*"):
+        assert text in res.stdout
+
+
+def test_tune_infeasible_problem_exits_two(tmp_path):
+    text = (EXAMPLES / "point_mass.toml").read_text().replace(
+        "ki = { min = 0.5, max = 50.0 }", "ki = { min = 45.0, max = 50.0 }"
+    ).replace("kp = { min = 50.0, max = 4000.0 }", "kp = { min = 50.0, max = 100.0 }")
+    p = tmp_path / "tight.toml"
+    p.write_text(text)
+    res = run(["tune", str(p), "--quiet"])
+    assert res.exit_code == 2
+    assert "no gains within the limits" in res.output and "Relax" in res.output
+    assert "Traceback" not in res.output
+
+
+def test_tune_missing_file_exits_two(tmp_path):
+    res = run(["tune", str(tmp_path / "nope.toml")])
+    assert res.exit_code == 2 and "not found" in res.output
+
+
+def test_repair_with_flags_json():
+    res = run(["repair", *BAD, *BOUNDS, "--json"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert doc["certified"] is True and doc["original_check"]["certified"] is False
+    assert doc["distance"] > 0 and doc["norm"] == "l1"
+    assert [c["name"] for c in doc["changes"]] == ["kp", "kd", "kf", "ki"]
+
+
+def test_repair_with_problem_file_text():
+    res = run(["repair", POINT, *BAD, "--robustness", "1.2"])
+    assert res.exit_code == 0, res.output
+    assert "NOT certified" in res.stdout and "distance (l1" in res.stdout
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        ([*BAD], "PROBLEM.toml or both"),
+        ([POINT, *BAD, *BOUNDS], "not both"),
+        ([*BAD, *BOUNDS, "--norm", "l7"], "norm"),
+        ([*BAD, *BOUNDS, "--robustness", "0.5"], "robustness"),
+    ],
+    ids=["no-bounds", "both", "bad-norm", "robustness<1"],
+)
+def test_repair_bad_input(args, message):
+    res = run(["repair", *args])
+    assert res.exit_code == 2
+    assert message in res.output and "Traceback" not in res.output
