@@ -1,0 +1,140 @@
+"""Sampled-data loop: exact discretisation, the T limit, and ZOH simulations either side of it."""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+import pytest
+
+from lyapforce import linear as L
+from lyapforce import sampled as S
+from lyapforce.errors import SpecError
+from lyapforce.spec import Gains, PlantBounds, default_problem
+
+BOUNDS = PlantBounds(lambda_max=5.0, phi=2.0, lambda_min=1.0)
+K = (5.0e3, 5.0e4)
+GAINS = Gains(1000.0, 100.0, 1.0, 5.0)
+N = np.array([0.0, 0.0, 1.0])
+
+#: T is taken this fraction inside and outside the computed limit for the simulations.
+T_OFFSET = 0.05
+
+
+def test_discretisation_matches_python_control(rng):
+    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    B = Q @ np.diag([1.0, 2.0, 4.0]) @ Q.T
+    A, Bp = S.plant_matrices(B, 2e4, N)
+    T = 2e-3
+    Phi, Gam = S.discretize(A, Bp, T)
+    d = control.c2d(control.ss(A, Bp, np.eye(6), np.zeros((6, 3))), T, method="zoh")
+    assert np.allclose(Phi, d.A, rtol=1e-10, atol=1e-12)
+    assert np.allclose(Gam, d.B, rtol=1e-10, atol=1e-14)
+
+
+def test_small_period_recovers_the_continuous_loop():
+    """log|μ|/T of the sampled loop tends to Re λ of F_0 (27) as T → 0."""
+    for beta, k in ((1.0, 5e4), (5.0, 5e3)):
+        lam = np.linalg.eigvals(L.closed_loop_matrix(GAINS, beta, k, N))
+        for T in (1e-5, 1e-6):
+            r = S.spectral_radius(GAINS, beta, k, T)
+            assert np.log(r) / T == pytest.approx(lam.real.max(), rel=20 * T * np.abs(lam).max())
+
+
+def _rk4_zoh(beta: float, k: float, T: float, steps: int, delay: bool, rng) -> np.ndarray:
+    """Simulate the sampled loop: plant integrated by RK4 sub-steps (not expm), law (16) at samples.
+
+    Returns the norm of the plant state (ẋ, e) at every sample.
+    """
+    g, n = GAINS, N
+    A, Bp = S.plant_matrices(beta, k, n)  # ṗ = A p + B_p w: B ẍ = w + k nnᵀ e, ė = -ẋ
+    p = rng.normal(size=6) * np.r_[np.full(3, 0.1), np.full(3, 1e-3)]
+    sigma = 0.0
+    w_prev = np.zeros(3)
+    sub = 10
+    h = T / sub
+    norms = []
+    for _ in range(steps):
+        xd, e = p[:3], p[3:]
+        w = -g.kd * xd + (g.kp * np.eye(3) + g.kf * k * np.outer(n, n)) @ e + g.ki * k * n * sigma
+        applied = w_prev if delay else w
+        sigma += T * (n @ e)  # forward-Euler force integral
+        w_prev = w
+        u = Bp @ applied
+        for _ in range(sub):
+            k1 = A @ p + u
+            k2 = A @ (p + 0.5 * h * k1) + u
+            k3 = A @ (p + 0.5 * h * k2) + u
+            k4 = A @ (p + h * k3) + u
+            p = p + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        norms.append(np.linalg.norm(p / np.r_[np.full(3, 0.1), np.full(3, 1e-3)]))
+    return np.array(norms)
+
+
+@pytest.mark.parametrize("delay", [False, True], ids=["no-delay", "one-sample-delay"])
+def test_verdict_agrees_with_simulation_either_side_of_the_limit(rng, delay):
+    lim = S.max_sample_period(GAINS, BOUNDS, K, delay=delay)
+    assert 0 < lim.max_period < 1
+    assert lim.inside.stable and not lim.outside.stable
+    assert lim.bracket[1] - lim.bracket[0] <= 1e-3 * lim.max_period
+    beta = lim.outside.worst_B[0][0]
+    k = lim.outside.worst_k
+    for factor, stable in ((1 - T_OFFSET, True), (1 + T_OFFSET, False)):
+        T = factor * lim.max_period
+        v = S.sampled_verdict(GAINS, BOUNDS, K, T, delay=delay)
+        assert v.stable is stable
+        mu = np.linalg.eigvals(S.discrete_closed_loop(GAINS, beta, k, T, delay=delay))
+        dom = mu[np.argmax(np.abs(mu))]
+        r = abs(dom)
+        assert r == pytest.approx(S.spectral_radius(GAINS, beta, k, T, delay=delay))
+        steps = int(np.ceil(2.0 / abs(np.log(r))))  # the dominant mode changes by e^±2
+        # a complex dominant pair makes the norm oscillate: compare maxima over one period
+        period = int(np.ceil(2 * np.pi / max(abs(np.angle(dom)), 2 * np.pi / steps)))
+        norms = _rk4_zoh(beta, k, T, 2 * steps + period, delay, rng)
+        late = norms[-period:].max()
+        mid = norms[steps : steps + period].max()
+        growth = late / mid  # dominant mode only, transients gone
+        assert bool(growth < 1) is stable, (factor, growth, r)
+        assert np.log(growth) / steps == pytest.approx(np.log(r), rel=0.05)
+
+
+def test_delay_lowers_the_limit_and_kf_sets_it():
+    t0 = S.max_sample_period(GAINS, BOUNDS, K).max_period
+    t1 = S.max_sample_period(GAINS, BOUNDS, K, delay=True).max_period
+    assert t1 < t0
+    low_kf = S.max_sample_period(Gains(1000.0, 100.0, 0.3, 5.0), BOUNDS, K).max_period
+    assert low_kf > t0
+
+
+def test_constraint_for_tune():
+    c = S.SamplePeriodConstraint(5e-3, BOUNDS, K)
+    assert not c.satisfied(GAINS) and c.margin(GAINS) < 0
+    kf = c.largest_kf(GAINS)
+    assert kf is not None and 0 < kf < GAINS.kf
+    assert c.satisfied(Gains(GAINS.kp, GAINS.kd, kf, GAINS.ki))
+    assert not c.satisfied(Gains(GAINS.kp, GAINS.kd, kf * 1.01 + 1e-3, GAINS.ki))
+    fast = S.SamplePeriodConstraint(1e-4, BOUNDS, K)
+    assert fast.satisfied(GAINS) and fast.margin(GAINS) > 0 and fast.largest_kf(GAINS) == GAINS.kf
+
+
+def test_constraint_from_the_default_problem():
+    prob = default_problem()
+    c = S.SamplePeriodConstraint.from_problem(prob, BOUNDS)
+    assert c.sample_period == prob.simulation.sample_period
+    assert c.stiffness == (prob.environment.stiffness_min, prob.environment.stiffness_max)
+    with pytest.raises(SpecError, match="bounds"):
+        S.SamplePeriodConstraint.from_problem(prob)
+
+
+@pytest.mark.parametrize(
+    ("call", "match"),
+    [
+        (lambda: S.sampled_verdict(GAINS, BOUNDS, K, 0.0), "positive time"),
+        (lambda: S.sampled_verdict(GAINS, BOUNDS, K, 1e-3, vertices="full"), "vertices"),
+        (lambda: S.max_sample_period(GAINS, BOUNDS, K, t_min=1.0, t_max=0.1), "below"),
+        (lambda: S.SamplePeriodConstraint(-1.0, BOUNDS, K), "positive time"),
+    ],
+    ids=["T-zero", "bad-vertices", "t-range", "constraint-T"],
+)
+def test_bad_input_raises_spec_error(call, match):
+    with pytest.raises(SpecError, match=match):
+        call()
