@@ -11,6 +11,7 @@ from __future__ import annotations
 __version__ = "0.1.0"
 
 from .bounds import BoundsResult, compute_bounds, plant_bounds_for
+from .conditions import CheckResult, check, check_many, linearized_decay_rate, verify_certificate
 from .errors import (
     CertificateError,
     InfeasibleError,
@@ -39,6 +40,7 @@ from .spec import (
     load_problem,
     problem_from_dict,
 )
+from .synthesis import RepairResult, TuneResult, repair, tune
 
 __all__ = [
     "__version__",
@@ -75,4 +77,14 @@ __all__ = [
     "BoundsResult",
     "compute_bounds",
     "plant_bounds_for",
+    # conditions and synthesis
+    "CheckResult",
+    "check",
+    "check_many",
+    "verify_certificate",
+    "linearized_decay_rate",
+    "TuneResult",
+    "RepairResult",
+    "tune",
+    "repair",
 ]
