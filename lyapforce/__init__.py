@@ -11,6 +11,7 @@ from __future__ import annotations
 __version__ = "0.1.0"
 
 from .bounds import BoundsResult, compute_bounds, plant_bounds_for
+from .campaign import CampaignResult, Uncertainty, run_campaign
 from .conditions import CheckResult, check, check_many, linearized_decay_rate, verify_certificate
 from .errors import (
     CertificateError,
@@ -24,6 +25,14 @@ from .errors import (
     SpecError,
 )
 from .robots import OperationalState, PointRobot, Robot, load_robot
+from .simulate import (
+    GainChoice,
+    SensorModel,
+    SimulationMetrics,
+    SimulationResult,
+    choose_gains,
+    equilibrium,
+)
 from .spec import (
     DesignSpec,
     Environment,
@@ -87,4 +96,15 @@ __all__ = [
     "RepairResult",
     "tune",
     "repair",
+    # simulation and campaigns (the function lyapforce.simulate.simulate is not re-exported:
+    # its name is the module's)
+    "SimulationResult",
+    "SimulationMetrics",
+    "SensorModel",
+    "GainChoice",
+    "choose_gains",
+    "equilibrium",
+    "run_campaign",
+    "CampaignResult",
+    "Uncertainty",
 ]
