@@ -1,0 +1,136 @@
+"""Speed of the beyond-the-paper analyses (issue 7): polytopic SDP, exact region, T limit.
+
+Rows:
+
+* polytopic SDP (parameter-dependent P, 4 isotropic vertices), one re-solve of the compiled
+  DPP problem with Clarabel, default problem's stiffness range, gains (1000, 100, 1, 5):
+  best wall time, target < 50 ms. Peer: the same problem with SCS (eps 1e-7); ratio =
+  Clarabel / SCS. Both certificates are re-checked in numpy (note).
+* the same with the 16 aligned vertices.
+* first solve, including cvxpy compilation (Clarabel), for reference.
+* exact (Routh–Hurwitz, vectorised) stable region on a 200 x 200 (k_P, k_D) grid with the
+  (41)–(43) region beside it: wall time, target < 0.1 s. Peer: numpy eigenvalues of
+  F_0(λ_M I, k_max) point by point (timed on 400 points, scaled to the grid); ratio =
+  peer / ours.
+* largest sample period (scan + bisection over 9 isotropic (β, k) samples): target < 0.5 s.
+
+Each timing is the best of a few repetitions.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from _row import Row
+
+from lyapforce import linear as L
+from lyapforce import polytopic as P
+from lyapforce import sampled as S
+from lyapforce.spec import Gains, PlantBounds
+
+BOUNDS = PlantBounds(lambda_max=5.0, phi=2.0, lambda_min=1.0, source="benchmark")
+K = (5.0e3, 5.0e4)
+GAINS = Gains(1000.0, 100.0, 1.0, 5.0)
+
+
+def _best(fn, repeat: int = 5) -> tuple[float, object]:
+    best, out = float("inf"), None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def _sdp_rows(vertices: str, target_s: float) -> list[Row]:
+    probs = {
+        s: P.PolytopicProblem(BOUNDS, K, vertices=vertices, solver=s) for s in ("CLARABEL", "SCS")
+    }
+    t_first, _ = _best(
+        lambda: P.PolytopicProblem(BOUNDS, K, vertices=vertices).solve(GAINS), repeat=1
+    )
+    times, certs = {}, {}
+    for s, prob in probs.items():
+        prob.solve(GAINS)  # compile
+        times[s], certs[s] = _best(lambda prob=prob: prob.solve(GAINS))
+    note = (
+        f"{certs['CLARABEL'].n_constraints} vertices; certified: Clarabel "
+        f"{certs['CLARABEL'].certified}, SCS {certs['SCS'].certified}; ratio = Clarabel/SCS"
+    )
+    rows = [
+        Row(
+            f"polytopic SDP re-solve ({vertices})",
+            times["CLARABEL"] * 1e3,
+            "ms",
+            f"< {target_s * 1e3:g} ms",
+            times["CLARABEL"] < target_s,
+            times["CLARABEL"] / times["SCS"],
+            note,
+        )
+    ]
+    if vertices == "isotropic":
+        rows.append(
+            Row(
+                "polytopic SDP first solve (compile)",
+                t_first * 1e3,
+                "ms",
+                note="cvxpy compilation + Clarabel",
+            )
+        )
+    return rows
+
+
+def _grid_row() -> Row:
+    kp = np.geomspace(100, 5000, 200)
+    kd = np.geomspace(10, 500, 200)
+    t_ours, rc = _best(lambda: L.region_comparison(BOUNDS, K, 1.0, 5.0, kp, kd))
+    sub_kp, sub_kd = np.meshgrid(kp[::10], kd[::10])
+
+    def peer() -> int:
+        n = 0
+        for a, b in zip(sub_kp.ravel(), sub_kd.ravel(), strict=True):
+            F = L.closed_loop_matrix(Gains(a, b, 1.0, 5.0), BOUNDS.lambda_max, K[1], (0, 0, 1))
+            n += int(np.linalg.eigvals(F).real.max() < 0)
+        return n
+
+    t_peer, _ = _best(peer, repeat=2)
+    t_peer_full = t_peer * kp.size * kd.size / sub_kp.size
+    return Row(
+        "exact vs certified region, 200x200 grid",
+        t_ours * 1e3,
+        "ms",
+        "< 100 ms",
+        t_ours < 0.1,
+        t_peer_full / t_ours,
+        f"certified share {rc.certified_share:.3f} (Φ = {BOUNDS.phi:g} kg), "
+        f"{rc.certified_linear_share:.3f} at Φ = 0; ratio = eigenvalue loop / vectorised",
+    )
+
+
+def _sampled_row() -> Row:
+    t, lim = _best(lambda: S.max_sample_period(GAINS, BOUNDS, K), repeat=3)
+    return Row(
+        "largest sample period (bisection)",
+        t * 1e3,
+        "ms",
+        "< 500 ms",
+        t < 0.5,
+        None,
+        f"T_max = {lim.max_period * 1e3:.3f} ms (no delay), bracket rtol 1e-4",
+    )
+
+
+def rows() -> list[Row]:
+    """Benchmark rows of :mod:`lyapforce.linear`, :mod:`~lyapforce.polytopic`, :mod:`~lyapforce.sampled`."""
+    return [
+        *_sdp_rows("isotropic", 0.05),
+        *_sdp_rows("aligned", 0.2),
+        _grid_row(),
+        _sampled_row(),
+    ]
+
+
+if __name__ == "__main__":
+    for r in rows():
+        print(r)
