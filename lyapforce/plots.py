@@ -20,7 +20,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from .errors import SpecError  # noqa: E402
 
-__all__ = ["save_figure", "plot_simulation", "plot_campaign"]
+__all__ = ["save_figure", "plot_simulation", "plot_campaign", "plot_certified_region"]
 
 #: File suffixes :func:`save_figure` accepts.
 FIGURE_SUFFIXES = (".png", ".svg")
@@ -190,3 +190,67 @@ def plot_campaign(result: Any, path: str | Path | None = None) -> Figure:
     fig.suptitle(f"campaign of {sm.runs} runs ({result.scenario}, {result.controller}): "
                  f"success rate {100 * sm.success_rate:.1f}%", fontsize="medium")
     return _finish(fig, path)
+
+
+def plot_certified_region(
+    regions: Any,
+    path: str | Path | None = None,
+    *,
+    labels: Any = None,
+    points: Any = None,
+    title: str | None = None,
+) -> Figure:
+    """Certified region(s) in the (k_P, k_D) plane (:class:`lyapforce.conditions.CertifiedRegion`).
+
+    The first region is filled; every region's boundary is drawn as a contour, so several
+    regions (e.g. for growing Φ) show how the certified set moves.
+
+    Parameters
+    ----------
+    regions : CertifiedRegion or sequence of CertifiedRegion
+        From :func:`lyapforce.conditions.certified_region_grid`, on the same kind of grid.
+    path : str or Path, optional
+        Also save the figure here (PNG or SVG).
+    labels : sequence of str, optional
+        One legend label per region (default: ``"Φ = ... kg"``).
+    points : mapping of str to (float, float), optional
+        Gain sets to mark, ``label -> (k_P, k_D)``.
+    title : str, optional
+        Figure title (default: the fixed k_F, k_I and λ_M).
+
+    Returns
+    -------
+    Figure
+    """
+    from matplotlib.lines import Line2D
+
+    regs = list(regions) if isinstance(regions, list | tuple) else [regions]
+    if not regs:
+        raise SpecError("regions", "give at least one CertifiedRegion.")
+    labs = list(labels) if labels is not None else [f"Φ = {r.bounds.phi:g} kg" for r in regs]
+    fig = Figure(figsize=(6.4, 4.8), layout="constrained")
+    ax = fig.subplots()
+    first = regs[0]
+    ax.contourf(first.kp, first.kd, first.certified.astype(float), levels=[0.5, 1.5], colors=["C0"], alpha=0.25)
+    handles = []
+    for i, (r, lab) in enumerate(zip(regs, labs, strict=True)):
+        color = f"C{i % 10}"
+        if r.certified.any() and not r.certified.all():
+            ax.contour(r.kp, r.kd, r.certified.astype(float), levels=[0.5], colors=[color], linewidths=1.6)
+        handles.append(Line2D([], [], color=color, lw=1.6, label=f"{lab} ({100 * r.fraction:.0f}% of grid)"))
+    for j, (lab, (kp, kd)) in enumerate(dict(points or {}).items()):
+        (h,) = ax.plot([kp], [kd], marker="o*sD^v"[j % 6], ls="none", ms=8, color="k", label=lab)
+        handles.append(h)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("$k_P$, N/m")
+    ax.set_ylabel("$k_D$, N s/m")
+    # the certified set lies towards large gains, so the lower left is usually free
+    ax.legend(handles=handles, loc="lower left", fontsize="small")
+    ax.set_title(
+        title
+        or f"certified (k_P, k_D) for k_F = {first.kf:g}, k_I = {first.ki:g} 1/s, λ_M = {first.bounds.lambda_max:g} kg",
+        fontsize="medium",
+    )
+    return _finish(fig, path)
+
