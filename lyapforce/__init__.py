@@ -10,6 +10,7 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
+from .attraction import RegionOfAttraction, region_of_attraction
 from .bounds import BoundsResult, compute_bounds, plant_bounds_for
 from .campaign import CampaignResult, Uncertainty, run_campaign
 from .conditions import CheckResult, check, check_many, linearized_decay_rate, verify_certificate
@@ -24,7 +25,10 @@ from .errors import (
     SolverInaccurateWarning,
     SpecError,
 )
+from .linear import LinearizedVerdict, RegionComparison, linearized_verdict, region_comparison
+from .polytopic import PolytopicCertificate, max_decay_rate, polytopic_certificate
 from .robots import OperationalState, PointRobot, Robot, load_robot
+from .sampled import SampledVerdict, SamplePeriodConstraint, max_sample_period, sampled_verdict
 from .simulate import (
     GainChoice,
     SensorModel,
@@ -107,4 +111,18 @@ __all__ = [
     "run_campaign",
     "CampaignResult",
     "Uncertainty",
+    # beyond the paper (issue 7): linearised, polytopic, attraction, sampled-data
+    "LinearizedVerdict",
+    "RegionComparison",
+    "linearized_verdict",
+    "region_comparison",
+    "PolytopicCertificate",
+    "polytopic_certificate",
+    "max_decay_rate",
+    "RegionOfAttraction",
+    "region_of_attraction",
+    "SampledVerdict",
+    "SamplePeriodConstraint",
+    "sampled_verdict",
+    "max_sample_period",
 ]
