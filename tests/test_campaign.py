@@ -135,3 +135,19 @@ def test_unreachable_scheduler_is_a_clean_error():
     with pytest.raises(SimulationError, match="scheduler"):
         run_campaign(default_problem(), GAINS, runs=1, scheduler="tcp://127.0.0.1:9", show_progress=False,
                      connect_timeout=1.0)
+
+
+@pytest.mark.slow
+def test_hundred_run_campaign_from_the_cli():
+    """The issue's acceptance run: 100 runs on the default problem, LocalCluster, via the CLI."""
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    r = CliRunner().invoke(app, ["campaign", "--runs", "100", "--workers", "2", "--duration", "3",
+                                 "--kp", "5000", "--kd", "500", "--kf", "2", "--ki", "10", "--json", "--quiet"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert d["summary"]["runs"] == 100 and d["scheduler"] == "LocalCluster"
+    assert d["summary"]["errors"] == 0 and d["summary"]["diverged"] == 0
+    assert d["summary"]["success_rate"] >= 0.95, d["summary"]
