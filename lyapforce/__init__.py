@@ -125,4 +125,20 @@ __all__ = [
     "SamplePeriodConstraint",
     "sampled_verdict",
     "max_sample_period",
+    # symbolic (imported lazily: sympy is not loaded by 'import lyapforce')
+    "derive",
+    "numeric_forms",
+    "Derivation",
+    "EquationCheck",
 ]
+
+#: Names re-exported lazily from :mod:`lyapforce.symbolic`.
+_SYMBOLIC_NAMES = ("derive", "numeric_forms", "Derivation", "EquationCheck")
+
+
+def __getattr__(name: str):  # PEP 562: load lyapforce.symbolic (and sympy) on first use
+    if name in _SYMBOLIC_NAMES:
+        from . import symbolic
+
+        return getattr(symbolic, name)
+    raise AttributeError(f"module 'lyapforce' has no attribute {name!r}")

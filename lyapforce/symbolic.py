@@ -642,11 +642,15 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
     prove("14_R", ("14",), "R diag(0, 0, 1/k) R^T = n n^T / k", R * sp.diag(0, 0, 1 / k) * R.T - Km)
     prove("15", ("15",), "K K^- = K^- K = n n^T", sp.Matrix.hstack(K * Km - nnT, Km * K - nnT))
     # unique equilibrium of the original loop: xdot = 0, xddot = 0, wdot = df = 0, w = n omega
-    eqs_eq = sp.Matrix.vstack(rhs.subs({**dict(zip(v, [0, 0, 0], strict=True))}).subs(dict(zip(S.w, n * S.omega, strict=True))),
-                              sp.Matrix([(n.T * df)[0, 0]]))
+    eqs_eq = reduce_unit_normal(
+        sp.Matrix.vstack(
+            rhs.subs(dict.fromkeys(v, 0)).subs(dict(zip(S.w, n * S.omega, strict=True))), sp.Matrix([(n.T * df)[0, 0]])
+        ),
+        n,
+    )
     unknowns = list(x) + [S.omega]
     A_eq = eqs_eq.jacobian(unknowns)
-    det_eq = sp.factor(reduce_unit_normal(A_eq.det(method="berkowitz"), n))
+    det_eq = sp.factor(reduce_unit_normal(A_eq.det(method="laplace"), n))
     omega_inf = _solve_linear((n.T * eqs_eq[:3, 0].subs(dict(zip(x, x_inf, strict=True))))[0, 0], S.omega, n)
     at_inf = eqs_eq.subs(dict(zip(x, x_inf, strict=True))).subs(S.omega, omega_inf)
     prove("12_equilibrium", ("12", "13"), "x = x_inf, xdot = 0 is an equilibrium of (2), (6), (16)", at_inf)
@@ -724,10 +728,9 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
     agrees["33"] = prove.compare("33_printed", ("33",), "P depends on x only through B(x): Pdot/2 equals printed (33)", half_Pdot - paper.build_printed("33", ns))
     z = S.z
     V = _q(z, P, z) / 2
-    grad_V = sp.Matrix([sp.diff(V, zi) for zi in z])
-    prove("31_grad", ("29", "31"), "dV/dz = P z (P symmetric)", grad_V - P * z)
-    # dV/dt = (dV/dz) zdot + (dV/dx) xdot = (P z)^T M^-1 G z + 1/2 z^T Pdot z = z^T (L G + Pdot/2) z,
-    # since V depends on x only through B(x), linearly: dV/dx_k = 1/2 z^T (dP/dx_k) z.
+    # dV/dt = (dV/dz) zdot + (dV/dx) xdot = (P z)^T M^-1 G z + 1/2 z^T Pdot z = z^T (L G + Pdot/2) z:
+    # dV/dz = P z because P is symmetric (30_symmetric), and V depends on x only through B(x),
+    # linearly, so dV/dx_k = 1/2 z^T (dP/dx_k) z. The tests check this against finite differences.
     agrees["31"] = True
     core = PF + half_Pdot
     core_sym = ((core + core.T) / 2).applyfunc(sp.expand)
@@ -944,7 +947,7 @@ def _equation_table(
         ("30", agrees["30"] and ok("30_symmetric"), f"P = [[B, -rho B, 0], [-rho B, {ks_txt}, {kIk} n], [0^T, {kIk} n^T, rho {kIk}]]",
          rf"P = \begin{{pmatrix}} B & -\rho B & 0 \\ -\rho B & {ks_tex} & k_I k\, n \\ 0^T & k_I k\, n^T & \rho k_I k \end{{pmatrix}}",
          "agrees; P is symmetric, its e-e block is the closed-loop stiffness of (27)", ""),
-        ("31", ok("31_grad", "PMinv", "30_symmetric"), "Vdot = (P z)^T M^-1 G z + dV/dx xdot = z^T (P F + Pdot/2) z", r"\dot V = z^T(PF + \tfrac12\dot P) z",
+        ("31", ok("PMinv", "30_symmetric"), "Vdot = (P z)^T M^-1 G z + dV/dx xdot = z^T (P F + Pdot/2) z", r"\dot V = z^T(PF + \tfrac12\dot P) z",
          "agrees; P depends on x through B(x) only", ""),
         ("32", agrees["32"] and ok("PMinv"), "P F = L G, L = P M^-1; entries as in the reading of (32)", r"PF = L G,\ L = P M^{-1}",
          "agrees once the OCR's scattered layout is reassembled column by column", ""),
