@@ -425,6 +425,10 @@ class RegionGrid:
         Grid of k_D, N s/m (log-spaced).
     certified : ndarray of bool, shape (l, m)
         ``certified[i, j]`` for ``(kd[i], kp[j])``.
+    robustness : ndarray, shape (l, m)
+        γ* at each grid point: the factor by which λ_M and Φ may both grow there.
+    robustness_min : float
+        γ_min of the design (the region with γ* >= γ_min is the robustly certified one).
     kf, ki : float
         The fixed k_F and k_I.
     chosen : tuple of float
@@ -440,6 +444,8 @@ class RegionGrid:
     ki: float
     chosen: tuple[float, float]
     limits: tuple[float, float, float, float]
+    robustness: np.ndarray | None = None
+    robustness_min: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -933,6 +939,8 @@ def _region_stage(problem: Problem, pb: Any, gains: Gains, settings: JobSettings
         ki=float(gains.ki),
         chosen=(float(gains.kp), float(gains.kd)),
         limits=(float(lim.kp.lo), float(lim.kp.hi), float(lim.kd.lo), float(lim.kd.hi)),
+        robustness=np.asarray(region.robustness, dtype=float),
+        robustness_min=float(problem.design.robustness_min),
     )
 
 

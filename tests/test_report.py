@@ -283,6 +283,8 @@ def test_pdf_has_sections_and_numbers(pdf: bytes, job: JobResult):
         assert fmt(getattr(g, key)) in text, f"gain {key} = {fmt(getattr(g, key))} not printed"
     assert fmt(job.design.rho) in text
     assert "ERRATUM" in text
+    # typst swallows a ';' right after an embedded expression unless it is escaped.
+    assert "tuned by lyapforce.synthesis.tune; certified" in text
 
 
 def test_pdf_takes_user_strings_as_text(hostile_job: JobResult):

@@ -219,6 +219,7 @@ def build_context(job: JobResult) -> dict[str, Any]:
             "kp": fmt(r.chosen[0]),
             "kd": fmt(r.chosen[1]),
             "points": f"{len(r.kp)} × {len(r.kd)}",
+            "gamma": fmt(r.robustness_min),
         }
     return {
         "sections": [{"id": i, "title": t} for i, t in SECTIONS],

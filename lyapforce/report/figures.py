@@ -63,37 +63,35 @@ def runs_figure(runs: Sequence[RunSummary], *, title: str = "") -> Figure:
     -------
     Figure
     """
-    fig = Figure(figsize=(7.0, 6.4), layout="constrained")
-    axes = fig.subplots(4, 1, sharex=True)
-    ax_f, ax_n, ax_t, ax_v = axes
+    fig = Figure(figsize=(7.0, 7.0), layout="constrained")
+    axes = fig.subplots(5, 1, sharex=True, height_ratios=[3, 3, 3, 3, 1.4])
+    ax_f, ax_n, ax_t, ax_v, ax_c = axes
     fd = None
-    for run in runs:
+    for i, run in enumerate(runs):
         tr = run.trace
         color = _COLORS.get(run.controller, None)
         label = _CONTROLLER_LABEL.get(run.controller, run.controller)
         ax_f.plot(tr.t, tr.force, color=color, lw=1.3, label=label)
         ax_n.plot(tr.t, 1e3 * np.asarray(tr.normal_error), color=color, lw=1.3)
         ax_t.plot(tr.t, 1e3 * np.asarray(tr.tangential_error), color=color, lw=1.3)
-        if tr.lyapunov is not None and np.any(np.isfinite(tr.lyapunov)):
-            ax_v.semilogy(tr.t, np.maximum(np.asarray(tr.lyapunov, dtype=float), 1e-12), color=color, lw=1.3)
+        if tr.lyapunov is not None:
+            v = np.asarray(tr.lyapunov, dtype=float)
+            if np.any(np.isfinite(v) & (v > 0)):
+                floor = 1e-12 * np.nanmax(v)
+                ax_v.semilogy(tr.t, np.where(v > floor, v, np.nan), color=color, lw=1.3)
+        contact = np.asarray(tr.in_contact, dtype=float)
+        ax_c.step(tr.t, contact * 0.8 + 0.1 + 0.04 * i, where="post", color=color, lw=1.2)
         fd = tr.force_desired
     if fd is not None:
         ax_f.axhline(fd, color="0.3", ls="--", lw=0.9, label="$f_d$")
-    if runs:
-        # Shade free-flight intervals of the first run (contact lost or not yet made).
-        tr = runs[0].trace
-        free = ~np.asarray(tr.in_contact, dtype=bool)
-        if free.any():
-            t = np.asarray(tr.t)
-            edges = np.flatnonzero(np.diff(np.r_[0, free.astype(int), 0]))
-            for start, stop in zip(edges[::2], edges[1::2], strict=True):
-                for ax in axes:
-                    ax.axvspan(t[start], t[min(stop, len(t) - 1)], color="0.85", lw=0, zorder=0)
     ax_f.set_ylabel("normal force (N)")
     ax_n.set_ylabel("$n^T(x - x_\\infty)$ (mm)")
-    ax_t.set_ylabel("tangential error (mm)")
+    ax_t.set_ylabel("tangential\nerror (mm)")
     ax_v.set_ylabel("V (J)")
-    ax_v.set_xlabel("t (s)")
+    ax_c.set_ylabel("contact")
+    ax_c.set_yticks([0.1, 0.9], ["off", "on"])
+    ax_c.set_ylim(-0.1, 1.1)
+    ax_c.set_xlabel("t (s)")
     ax_f.legend(loc="best", fontsize=8, frameon=False)
     for ax in axes:
         ax.grid(True, lw=0.4, alpha=0.6)
@@ -120,6 +118,12 @@ def region_figure(region: RegionGrid) -> Figure:
     cert = np.asarray(region.certified, dtype=float)
     ax.contourf(kp, kd, cert, levels=[0.5, 1.5], colors=["#9fd39a"], alpha=0.9)
     ax.contour(kp, kd, cert, levels=[0.5], colors=["#2e7d32"], linewidths=1.2)
+    robust = region.robustness is not None and region.robustness_min > 1.0
+    if robust:
+        gamma = np.nan_to_num(np.asarray(region.robustness, dtype=float), nan=0.0)
+        if gamma.min() < region.robustness_min < gamma.max():
+            ax.contour(kp, kd, gamma, levels=[region.robustness_min], colors=["#1b5e20"],
+                       linewidths=1.4, linestyles=":")
     lo_p, hi_p, lo_d, hi_d = region.limits
     lo_p, lo_d = max(lo_p, kp[0]), max(lo_d, kd[0])  # a lower limit of 0 starts at the axis
     ax.add_patch(
@@ -137,6 +141,11 @@ def region_figure(region: RegionGrid) -> Figure:
     ax.grid(True, which="both", lw=0.3, alpha=0.5)
     handles = [
         matplotlib.patches.Patch(color="#9fd39a", label="certified by (41)–(43)"),
+        *(
+            [matplotlib.lines.Line2D([], [], ls=":", color="#1b5e20", lw=1.4,
+                                     label=f"certified with λ_M, Φ × {region.robustness_min:g}")]
+            if robust else []
+        ),
         matplotlib.lines.Line2D([], [], ls="--", color="0.25", label="gain limits"),
         matplotlib.lines.Line2D([], [], marker="*", ls="none", color="#c62828", ms=10, label="chosen gains"),
     ]
@@ -179,7 +188,7 @@ def report_figures(job: JobResult) -> list[dict[str, str]]:
         caption = (
             f"{base}. From top: normal contact force, position error along n from the predicted "
             "equilibrium x∞ (12), tangential position error, Lyapunov function V (29) with the "
-            "certificate's ρ. Grey bands: no contact."
+            "certificate's ρ (the proof's function while in contact), contact state."
         )
         out.append({"id": sc, "svg": to_svg(runs_figure(runs), sc), "caption": caption})
     if job.region is not None:

@@ -133,7 +133,7 @@ The bound of $-dot(V)$ in (38) for the $(dot(x), e)$ block:
 )
 
 = Gains, ρ window and margins
-Gains #d.design.origin; certified: *#d.design.certified*.
+Gains #d.design.origin\; certified: *#d.design.certified*.
 #table(
   columns: 6,
   ..th([gain], [value], [unit], [min], [max], [at a limit]),
@@ -206,7 +206,7 @@ The arm with the designed gains, contact force from the unilateral plane (8). Th
 #if d.region != none [
   #figure(
     box(width: 80%, fig("region")),
-    caption: [Gains $(k_P, k_D)$ certified by (41)–(43) for some $rho$, at $k_F$ = #d.region.kf and $k_I$ = #d.region.ki (grid #d.region.points), with the problem's limits (dashed) and the chosen gains (star: $k_P$ = #d.region.kp, $k_D$ = #d.region.kd).],
+    caption: [Gains $(k_P, k_D)$ certified by (41)–(43) for some $rho$, at $k_F$ = #d.region.kf and $k_I$ = #d.region.ki (grid #d.region.points\; green: at the nominal bounds, dotted line: with $lambda_M$ and $Phi$ both multiplied by $gamma_min$ = #d.region.gamma), with the problem's limits (dashed) and the chosen gains (star: $k_P$ = #d.region.kp, $k_D$ = #d.region.kd).],
   )
 ] else [The region was not computed.]
 
