@@ -336,3 +336,14 @@ def test_unreachable_start_is_a_simulation_error(ur5):
     })
     with pytest.raises(SimulationError, match="cannot place the arm"):
         simulate(p, UR5_GAINS, robot=ur5)
+
+
+def test_recorded_arrays_are_consistent_with_the_arm(ur5, ur5_rho):
+    """x = fk(q), xdot = J qdot and tau = J^T u (3d), by residual at every 25th sample."""
+    res = simulate(default_problem(), UR5_GAINS, robot=ur5, rho=ur5_rho, duration=0.5)
+    for i in range(0, len(res.t), 25):
+        J = ur5.jacobian(res.q[i])
+        np.testing.assert_allclose(ur5.fk(res.q[i]), res.x[i], atol=1e-14)
+        np.testing.assert_allclose(J @ res.qd[i], res.xdot[i], atol=1e-14)
+        np.testing.assert_allclose(J.T @ res.u[i], res.tau[i], atol=1e-9)
+    np.testing.assert_allclose(np.diff(res.t), default_problem().simulation.sample_period, rtol=1e-9)
