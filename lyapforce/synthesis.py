@@ -1087,6 +1087,11 @@ def repair(
         raise SolverError(f"{solver} failed at the chosen ρ = {rho_best:g} 1/s (status {status}).")
     inaccurate = status.endswith("inaccurate")
     g1 = _gains_from(m.gains_value(), limits)
+    # gains the solver moved by less than SYNTHESIS_ACTIVE_LIMIT_RTOL keep their given value
+    # (the certificate below is computed on the gains actually returned)
+    keep = np.abs(relative_changes(g0, g1)) <= SYNTHESIS_ACTIVE_LIMIT_RTOL
+    if keep.any():
+        g1 = Gains(*np.where(keep, g0.as_array(), g1.as_array()))
     res = check(g1, bounds, rho=rho_best, stiffness=kpair)
     rob = check(g1, _scaled(bounds, gam), rho=rho_best, stiffness=kpair) if gam > 1 else res
     if not (res.certified and rob.certified):

@@ -1,0 +1,130 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: ipynb,py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 02 — Gain design: the certified region, `tune` and `repair`
+#
+# The paper's sufficient conditions (41)–(43) (with the erratum `k_P > ρ²λ_M` in (43)) hold
+# for *some* ρ exactly when the ρ window `k_I/(1+k_F) < ρ < min(ρ_41, ρ_43)` is non-empty.
+# This notebook draws the certified set in the (k_P, k_D) plane for fixed k_F, k_I, shows how
+# it shrinks as the bound Φ of (28) grows, and then designs and repairs gains on the
+# point-mass example (`examples/point_mass.toml`: raw bounds, no robot model needed).
+#
+# The notebook holds no logic: every number comes from `lyapforce.conditions` and
+# `lyapforce.synthesis`; the figure from `lyapforce.plots`.
+
+# %%
+from pathlib import Path
+
+import lyapforce
+from lyapforce import Gains, PlantBounds, load_problem
+from lyapforce.conditions import certified_region_grid, check
+from lyapforce.plots import plot_certified_region
+from lyapforce.synthesis import OBJECTIVE, repair, tune
+
+
+def find_examples() -> Path:
+    """The repository's examples/ folder: above the working directory or beside the package."""
+    here = Path.cwd()
+    for base in (here, *here.parents, Path(lyapforce.__file__).resolve().parents[1]):
+        if (base / "examples" / "point_mass.toml").is_file():
+            return base / "examples"
+    raise FileNotFoundError("examples/point_mass.toml not found (run from a lyapforce checkout)")
+
+
+problem = load_problem(find_examples() / "point_mass.toml")
+bounds = problem.bounds
+print(bounds)
+print("stiffness range:", problem.environment.stiffness_min, "to", problem.environment.stiffness_max, "N/m")
+
+# %% [markdown]
+# ## 1. One gain set, checked
+# `check` reports the ρ window, each condition's slack at the chosen ρ, the dissipation
+# margin μ (smallest eigenvalue of the −V̇ bound matrix of (38)) and the robustness factor γ*
+# (how much λ_M and Φ may both grow). The verdict is the numeric certificate: eigenvalues of
+# the blocks of P (40) at the worst-case inertia and of the (38) matrix.
+
+# %%
+r = check(Gains(kp=2000, kd=200, kf=1, ki=5), bounds, stiffness=problem.environment)
+print("certified:", r.certified, "| ρ window:", r.rho_interval, "| ρ:", round(r.rho, 4))
+for eq, c in r.conditions.items():
+    print(f"  ({eq}) holds={c.holds}  slack={c.slack:.4g}  relative={c.relative_slack:.3f}")
+print(r.margins)
+for name, ev in r.certificate.eigenvalues.items():
+    print(f"  {name:<22} λ_min = {ev[0]:.4g}")
+
+# %% [markdown]
+# ## 2. The certified region in the (k_P, k_D) plane, and how it moves with Φ
+# For fixed k_F = 0 and k_I = 5 1/s. Growing Φ charges (41) with ρΦ/2: the region recedes
+# towards large k_P and a band of k_D around the critical-damping-like value
+# `k_D ≈ 2√((λ_M + Φ/2) k_P)`.
+
+# %%
+phis = (0.0, 4.0, 16.0, 64.0)
+regions = [
+    certified_region_grid(
+        0.0, 5.0, PlantBounds(lambda_max=bounds.lambda_max, phi=phi, lambda_min=bounds.lambda_min),
+        kp_range=(50, 4000), kd_range=(5, 400), n_kp=160, n_kd=160,
+    )
+    for phi in phis
+]
+for phi, reg in zip(phis, regions, strict=True):
+    print(f"Φ = {phi:5.1f} kg: {100 * reg.fraction:5.1f} % of the grid certified")
+plot_certified_region(regions)
+
+# %% [markdown]
+# ## 3. `tune`: the design
+# What is maximised, exactly:
+
+# %%
+print(OBJECTIVE)
+
+# %%
+design = tune(bounds, problem.limits, stiffness=problem.environment, design=problem.design)
+print(design.gains)
+print(f"ρ = {design.rho:.4g} 1/s, force-loop rate ω = {design.force_rate:.4g} 1/s "
+      f"(largest certified {design.force_rate_max:.4g} 1/s)")
+print("margins:", design.margins)
+print("worst-case linearised decay rate:", round(design.decay_rate.rate, 3), "1/s,", design.decay_rate.note)
+print("active limits:", design.active_limits)
+print("solver:", design.stats)
+
+# %% [markdown]
+# The tuned point on the region of its own k_F, k_I (at the nominal Φ):
+
+# %%
+g = design.gains
+here = certified_region_grid(g.kf, g.ki, bounds, kp_range=(50, 4000), kd_range=(5, 400), n_kp=160, n_kd=160)
+plot_certified_region(here, points={"tuned": (g.kp, g.kd)})
+
+# %% [markdown]
+# ## 4. `repair`: the nearest certified gains
+# A gain set with too much integral action: the window is empty. `repair` finds the nearest
+# certified set in relative distance (k_F measured as 1 + k_F); with the 1-norm few gains move.
+
+# %%
+bad = Gains(kp=200, kd=20, kf=0, ki=50)
+print("given gains certified:", check(bad, bounds).certified)
+for norm in ("l1", "l2"):
+    fix = repair(bad, bounds, problem.limits, norm=norm, stiffness=problem.environment)
+    moved = ", ".join(f"{c.name}: {c.before:.4g} → {c.after:.4g} ({100 * c.relative_change:+.1f} %)"
+                      for c in fix.changes if c.changed)
+    print(f"{norm}: distance {fix.distance:.3f}; {moved}; γ* = {fix.margins.robustness:.3f}")
+
+# %%
+fix = repair(bad, bounds, problem.limits, robustness=1.5, stiffness=problem.environment)
+print("with γ >= 1.5:", fix.gains, "| γ* =", round(fix.margins.robustness, 3))
+plot_certified_region(
+    certified_region_grid(fix.gains.kf, fix.gains.ki, bounds, kp_range=(50, 4000), kd_range=(5, 400)),
+    points={"given": (bad.kp, bad.kd), "repaired (γ ≥ 1.5)": (fix.gains.kp, fix.gains.kd)},
+)
