@@ -25,6 +25,7 @@ from .errors import (
     SolverInaccurateWarning,
     SpecError,
 )
+from .job import JobResult, run_job
 from .linear import LinearizedVerdict, RegionComparison, linearized_verdict, region_comparison
 from .polytopic import PolytopicCertificate, max_decay_rate, polytopic_certificate
 from .robots import OperationalState, PointRobot, Robot, load_robot
@@ -125,6 +126,10 @@ __all__ = [
     "SamplePeriodConstraint",
     "sampled_verdict",
     "max_sample_period",
+    # the main job and its report (write_reports is imported lazily: matplotlib, jinja2, typst)
+    "JobResult",
+    "run_job",
+    "write_reports",
     # symbolic (imported lazily: sympy is not loaded by 'import lyapforce')
     "derive",
     "numeric_forms",
@@ -141,4 +146,8 @@ def __getattr__(name: str):  # PEP 562: load lyapforce.symbolic (and sympy) on f
         from . import symbolic
 
         return getattr(symbolic, name)
+    if name == "write_reports":
+        from .report import write_reports
+
+        return write_reports
     raise AttributeError(f"module 'lyapforce' has no attribute {name!r}")
