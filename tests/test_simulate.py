@@ -347,3 +347,19 @@ def test_recorded_arrays_are_consistent_with_the_arm(ur5, ur5_rho):
         np.testing.assert_allclose(J @ res.qd[i], res.xdot[i], atol=1e-14)
         np.testing.assert_allclose(J.T @ res.u[i], res.tau[i], atol=1e-9)
     np.testing.assert_allclose(np.diff(res.t), default_problem().simulation.sample_period, rtol=1e-9)
+
+
+def test_plot_simulation_returns_a_figure_and_saves_by_suffix(point_rho, tmp_path):
+    from matplotlib.figure import Figure
+
+    from lyapforce.plots import plot_simulation
+
+    res = simulate(point_problem(), POINT_GAINS, scenario="unplanned", rho=point_rho, duration=0.3)
+    fig = plot_simulation(res, tmp_path / "run.svg")
+    assert isinstance(fig, Figure) and len(fig.axes) == 5
+    assert (tmp_path / "run.svg").read_text().lstrip().startswith("<?xml")
+    # Normal force panel: the plotted line is n^T f.
+    line = fig.axes[0].get_lines()[0]
+    np.testing.assert_allclose(line.get_ydata(), res.f @ point_problem().environment.n)
+    with pytest.raises(SpecError, match="png or .svg"):
+        plot_simulation(res, tmp_path / "run.jpg")
