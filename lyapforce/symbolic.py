@@ -712,7 +712,7 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
             [sp.zeros(1, 3), G1[:, 6].T, sp.Matrix([[rho * reduce_unit_normal((n.T * G1[:, 6])[0, 0], n)]])],
         ]
     ).as_explicit()
-    P = sp.Matrix(P.applyfunc(sp.cancel))
+    P = sp.Matrix(P)
     agrees["30"] = prove.compare("30_printed", ("30",), "P (built from the closed-loop stiffness Ks and k_I k n) equals printed P", P - paper.build_printed("30", ns))
     prove("30_symmetric", ("30",), "P is symmetric", P - P.T)
     L = P.copy()
