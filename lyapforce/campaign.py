@@ -557,11 +557,15 @@ def _run_dask(
             )
             client = Client(cluster)
             label = "LocalCluster"
-    except (OSError, TimeoutError) as exc:
+    except (OSError, TimeoutError, ValueError) as exc:
         if cluster is not None:
             cluster.close()
-        where = scheduler or "a LocalCluster"
-        raise SimulationError(f"cannot reach the Dask scheduler at {where}: {exc}") from None
+        if scheduler is None:
+            raise SimulationError(f"cannot start a Dask LocalCluster of {workers} workers: {exc}") from None
+        raise SimulationError(
+            f"cannot reach the Dask scheduler at {scheduler!r}: {exc}. Give its address as "
+            "tcp://HOST:PORT (e.g. tcp://127.0.0.1:8786), or omit --scheduler for a LocalCluster."
+        ) from None
     try:
         used = len(client.scheduler_info().get("workers", {}))
         pf, gf = client.scatter([problem, gains], broadcast=True)

@@ -129,11 +129,12 @@ def test_bad_campaign_settings(kwargs, field):
         run_campaign(default_problem(), GAINS, **{"workers": 0, **kwargs})
 
 
-def test_unreachable_scheduler_is_a_clean_error():
+@pytest.mark.parametrize("address", ["tcp://127.0.0.1:9", "no-port"], ids=["unreachable", "malformed"])
+def test_bad_scheduler_is_a_clean_error(address):
     from lyapforce.errors import SimulationError
 
     with pytest.raises(SimulationError, match="scheduler"):
-        run_campaign(default_problem(), GAINS, runs=1, scheduler="tcp://127.0.0.1:9", show_progress=False,
+        run_campaign(default_problem(), GAINS, runs=1, scheduler=address, show_progress=False,
                      connect_timeout=1.0)
 
 
