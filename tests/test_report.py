@@ -248,6 +248,9 @@ def test_html_has_mathml_and_the_numbers(html: str, job: JobResult):
     assert fmt(job.design.rho) in html
     assert "(3.5, 21.25)" in html  # the ρ window as printed
     assert "ERRATUM" in html
+    for label in ("lyapforce", "CVXPY", "Clarabel", "Pinocchio (pin)", "NumPy", "SymPy"):
+        assert f"<td>{label}</td>" in html, f"version of {label} missing"
+    assert job.command in html
 
 
 def test_html_is_self_contained(html: str):
@@ -283,6 +286,8 @@ def test_pdf_has_sections_and_numbers(pdf: bytes, job: JobResult):
         assert fmt(getattr(g, key)) in text, f"gain {key} = {fmt(getattr(g, key))} not printed"
     assert fmt(job.design.rho) in text
     assert "ERRATUM" in text
+    for label in ("CVXPY", "Clarabel", "Pinocchio (pin)", "NumPy", "SymPy"):
+        assert label in text
     # typst swallows a ';' right after an embedded expression unless it is escaped.
     assert "tuned by lyapforce.synthesis.tune; certified" in text
 

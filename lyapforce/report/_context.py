@@ -33,6 +33,8 @@ _SCENARIO = {
     "setpoint": "set-point change along the surface",
 }
 _CONTROLLER = {"paper": "paper law (16)", "full": "full compensation (9)+(11)"}
+_PACKAGE_LABEL = {"pin": "Pinocchio (pin)", "clarabel": "Clarabel", "cvxpy": "CVXPY", "numpy": "NumPy",
+                  "sympy": "SymPy", "scipy": "SciPy"}
 
 
 def sym(base: str, sub: str = "", sup: str = "") -> dict[str, str]:
@@ -95,7 +97,13 @@ def _problem_rows(job: JobResult) -> dict[str, list[dict[str, str]]]:
         rows.append({"label": "payload", "value": f"{fmt(r.payload)} kg"})
         out["Robot"] = rows
     else:
-        out["Robot"] = [{"label": "model", "value": "none: raw bounds given in the problem file"}]
+        out["Robot"] = [
+            {
+                "label": "model",
+                "value": "none: the problem file gives raw bounds; the simulations use the analytic "
+                "point model (robot.name = \"point\")",
+            }
+        ]
     if p.workspace is not None:
         w = p.workspace
         out["Workspace"] = [
@@ -297,7 +305,7 @@ def build_context(job: JobResult) -> dict[str, Any]:
             "campaign": campaign,
         },
         "region": region,
-        "versions": [{"name": n, "version": v} for n, v in job.versions],
+        "versions": [{"name": _PACKAGE_LABEL.get(n, n), "version": v} for n, v in job.versions],
         "timings": [{"stage": s, "seconds": fmt(t, 3)} for s, t in job.timings],
         "total_seconds": fmt(sum(t for _, t in job.timings), 3),
         "notes": list(job.notes),
