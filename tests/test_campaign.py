@@ -152,3 +152,14 @@ def test_hundred_run_campaign_from_the_cli():
     assert d["summary"]["runs"] == 100 and d["scheduler"] == "LocalCluster"
     assert d["summary"]["errors"] == 0 and d["summary"]["diverged"] == 0
     assert d["summary"]["success_rate"] >= 0.95, d["summary"]
+
+
+def test_campaign_on_a_given_scheduler():
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0",
+                      silence_logs=50) as cluster:
+        res = run_campaign(default_problem(), GAINS, runs=2, scheduler=cluster.scheduler_address,
+                           duration=3.0, show_progress=False)
+    assert res.scheduler == cluster.scheduler_address and res.workers == 1
+    assert res.summary.runs == 2 and res.summary.success_rate == 1.0
