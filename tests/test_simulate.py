@@ -363,3 +363,19 @@ def test_plot_simulation_returns_a_figure_and_saves_by_suffix(point_rho, tmp_pat
     np.testing.assert_allclose(line.get_ydata(), res.f @ point_problem().environment.n)
     with pytest.raises(SpecError, match="png or .svg"):
         plot_simulation(res, tmp_path / "run.jpg")
+
+
+@pytest.mark.parametrize(("integrator", "order"), [("rk4", 4), ("semi-implicit", 1)], ids=["rk4", "semi-implicit"])
+def test_integrator_convergence_order(ur5, integrator, order):
+    """Halving the plant step (substeps per held sample) divides the error by 2**order.
+
+    The contact scenario stays in contact from t = 0 (no switching), so the ZOH plant is
+    smooth over each sample and the classical orders must show. Reference: RK4, 32 substeps.
+    """
+    p = default_problem()
+    kw = dict(robot=ur5, duration=0.2, compute_lyapunov=False)
+    ref = simulate(p, UR5_GAINS, substeps=32, **kw)
+    errs = [np.abs(simulate(p, UR5_GAINS, substeps=s, integrator=integrator, **kw).q - ref.q).max()
+            for s in (1, 2, 4)]
+    ratios = np.array(errs[:-1]) / np.array(errs[1:])
+    np.testing.assert_allclose(np.log2(ratios), order, atol=0.25)
