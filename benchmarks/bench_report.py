@@ -36,7 +36,8 @@ def rows() -> list[Row]:
     from lyapforce.spec import default_problem
 
     problem = default_problem()
-    run_job(problem, show_progress=False, quick=True)  # warm imports, caches, symbolic derivation
+    # Warm-up: imports, the lru-cached symbolic derivation (its cold time is in bench_symbolic).
+    run_job(problem, show_progress=False, quick=True)
     t0 = time.perf_counter()
     quick = run_job(problem, show_progress=False, quick=True)
     t_quick = time.perf_counter() - t0
@@ -58,7 +59,7 @@ def rows() -> list[Row]:
             target=f"< {JOB_TARGET_S:g} s",
             met=t_full < JOB_TARGET_S,
             ratio=t_full / t_quick,
-            note=f"ratio = full / quick mode ({t_quick:.2g} s); {stages}",
+            note=f"ratio = full / quick mode ({t_quick:.2g} s); warm process (derive() cached); {stages}",
         ),
         Row("report: figures (matplotlib SVG)", t_fig, "s", note="best of 2"),
         Row("report: HTML render (Jinja2 + MathML)", t_html, "s", note="best of 3, figures drawn once"),

@@ -532,7 +532,7 @@ class JobSettings:
 #: Quick mode: short simulations, a tiny campaign, a coarse region (tests, previews).
 QUICK = JobSettings(duration=1.0, campaign_runs=4, campaign_workers=0, region_points=41, trace_points=400)
 #: The full job (default).
-FULL = JobSettings(duration=None, campaign_runs=24, campaign_workers=2, region_points=121, trace_points=1500)
+FULL = JobSettings(duration=None, campaign_runs=24, campaign_workers=2, region_points=121, trace_points=1000)
 
 
 # --------------------------------------------------------------------------- helpers
