@@ -48,7 +48,11 @@ import numpy as np
 
 from .errors import SpecError
 from .spec import Environment, Gains, PlantBounds
-from .tolerances import LINEAR_LAMBDA_MIN_FALLBACK_FRACTION, LINEAR_STABILITY_RTOL
+from .tolerances import (
+    LINEAR_LAMBDA_MIN_FALLBACK_FRACTION,
+    LINEAR_STABILITY_RTOL,
+    LINEAR_SYMMETRY_RTOL,
+)
 
 __all__ = [
     "StiffnessLike",
@@ -147,7 +151,7 @@ def _inertia_matrix(B: Any) -> np.ndarray:
         Bm = float(Bm) * np.eye(3)
     if Bm.shape != (3, 3) or not np.all(np.isfinite(Bm)):
         raise SpecError("B", f"expected a scalar or a 3x3 inertia matrix, got shape {Bm.shape}.")
-    if not np.allclose(Bm, Bm.T, rtol=1e-12, atol=1e-12 * np.abs(Bm).max()):
+    if not np.allclose(Bm, Bm.T, rtol=0.0, atol=LINEAR_SYMMETRY_RTOL * np.abs(Bm).max()):
         raise SpecError("B", "the inertia matrix must be symmetric, eq. (3a).")
     if np.linalg.eigvalsh(Bm)[0] <= 0:
         raise SpecError("B", "the inertia matrix must be positive definite, eq. (37).")

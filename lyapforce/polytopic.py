@@ -79,6 +79,7 @@ from .tolerances import (
     POLYTOPIC_COND_MAX,
     POLYTOPIC_LMI_MARGIN,
     POLYTOPIC_RECHECK_RTOL,
+    POLYTOPIC_SCS_EPS,
     SOLVER_FEAS_TOL,
 )
 
@@ -477,7 +478,11 @@ class PolytopicProblem:
                 "tol_gap_rel": SOLVER_FEAS_TOL,
             }
         elif self.solver == "SCS":
-            kwargs = {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iters": 20000}
+            kwargs = {
+                "eps_abs": POLYTOPIC_SCS_EPS,
+                "eps_rel": POLYTOPIC_SCS_EPS,
+                "max_iters": 20000,
+            }
         t0 = time.perf_counter()
         try:
             self._problem.solve(solver=self.solver, **kwargs)
@@ -784,6 +789,7 @@ def polytopic_region(
     vertices: VertexMode = "isotropic",
     lyapunov: LyapunovMode = "parameter",
     normal: Any = None,
+    solver: str = "CLARABEL",
     show_progress: bool | None = None,
 ) -> PolytopicRegion:
     """Which grid gains the SDP certifies, beside (41)–(43) and the exact region.
@@ -806,6 +812,9 @@ def polytopic_region(
         Lyapunov function searched.
     normal : (3,) array, optional
         Plane normal.
+    solver : str
+        ``"CLARABEL"`` (default) or ``"SCS"`` (several times faster on this small SDP;
+        every certificate is re-checked either way).
     show_progress : bool, optional
         Progress bar (default: when stderr is a terminal).
 
@@ -821,7 +830,9 @@ def polytopic_region(
         raise SpecError("kp_values", "give a non-empty grid of positive k_P values, N/m.")
     if kd.size == 0 or np.any(kd <= 0):
         raise SpecError("kd_values", "give a non-empty grid of positive k_D values, N s/m.")
-    prob = PolytopicProblem(bounds, stiffness, vertices=vertices, lyapunov=lyapunov, normal=normal)
+    prob = PolytopicProblem(
+        bounds, stiffness, vertices=vertices, lyapunov=lyapunov, normal=normal, solver=solver
+    )
     _, k_max = prob.k_range
     KP, KD = np.meshgrid(kp, kd)
     stable = isotropic_stable(KP, KD, kf, ki, bounds.lambda_max, k_max)

@@ -40,6 +40,9 @@ FINAL_POSITION_ATOL = 1e-3
 #: The linearised loop counts as stable when max Re(eig) < -this * max |eig| (continuous time).
 LINEAR_STABILITY_RTOL = 1e-9
 
+#: An inertia matrix counts as symmetric when |B - B^T| <= this * max |B| (``lyapforce.linear``).
+LINEAR_SYMMETRY_RTOL = 1e-12
+
 #: When bounds give no lambda_min, the inertia samples of ``lyapforce.linear`` use
 #: lambda_max times this fraction as the smallest eigenvalue of B.
 LINEAR_LAMBDA_MIN_FALLBACK_FRACTION = 1e-2
@@ -52,6 +55,10 @@ POLYTOPIC_RECHECK_RTOL = 1e-10
 #: The SDP maximises gamma in F^T P + P F + 2 alpha P <= -gamma ||F||_2 I; a solution
 #: with gamma at or below this counts as infeasible (balanced coordinates).
 POLYTOPIC_LMI_MARGIN = 1e-9
+
+#: SCS's eps_abs and eps_rel when it solves the polytopic SDP (its defaults are far looser;
+#: the certificate is re-checked in numpy either way).
+POLYTOPIC_SCS_EPS = 1e-7
 
 #: The SDP's Lyapunov matrices satisfy I <= P <= POLYTOPIC_COND_MAX I (balanced coordinates).
 POLYTOPIC_COND_MAX = 1e6

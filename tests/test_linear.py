@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from lyapforce import linear as L
 from lyapforce.conditions import check
@@ -81,6 +83,39 @@ def test_routh_hurwitz_agrees_with_eigenvalues_at_random_gains(rng):
     assert checked > 300
     assert agree == checked
     assert stable_seen > 50 and unstable_seen > 50, "the sample must exercise both verdicts"
+
+
+_gain = st.floats(min_value=1e-2, max_value=1e5)
+_kf = st.floats(min_value=0.0, max_value=10.0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(kp=_gain, kd=_gain, kf=_kf, ki=_gain, beta=st.floats(0.1, 100.0), k=st.floats(1.0, 1e6))
+def test_routh_hurwitz_equals_eigenvalues_for_every_valid_input(kp, kd, kf, ki, beta, k):
+    """Property: the closed form and numpy's eigenvalues agree away from the boundary."""
+    g = Gains(kp, kd, kf, ki)
+    m = float(L.hurwitz_margin(kp, kd, kf, ki, beta, k))
+    assume(abs(m) > MARGIN_SKIP)
+    eig = np.linalg.eigvals(L.closed_loop_matrix(g, beta, k, (0.0, 0.0, 1.0)))
+    scale = np.abs(eig).max()
+    assume(abs(eig.real.max()) > 1e-9 * scale)  # eigenvalues resolvable in double precision
+    assert L.routh_hurwitz_stable(g, beta, k) == bool(eig.real.max() < 0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    kp=_gain,
+    kd=_gain,
+    kf=_kf,
+    ki=_gain,
+    lam=st.floats(0.1, 100.0),
+    phi=st.floats(0.0, 100.0),
+    kmax=st.floats(1.0, 1e6),
+)
+def test_certified_implies_exactly_stable_for_every_valid_input(kp, kd, kf, ki, lam, phi, kmax):
+    """Property: (41)–(43) at any Φ >= 0 imply the exact isotropic condition (a theorem)."""
+    if L.paper_certified(kp, kd, kf, ki, lam, phi):
+        assert L.isotropic_stable(kp, kd, kf, ki, lam, kmax)
 
 
 def test_isotropic_region_is_worst_at_lambda_max_and_k_max(rng):
