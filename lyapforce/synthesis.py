@@ -83,7 +83,8 @@ OBJECTIVE = (
     "subject to: the LMIs Q38 >= eps*Diag, P40_xe(beta = gamma*lambda_M) >= eps*Diag, "
     "P40_xe(beta = lambda_m) >= eps*Diag, P40_s >= eps*Diag (eps = SYNTHESIS_LMI_MARGIN), "
     "with lambda_M and Phi multiplied by gamma = design.robustness_min, and every gain in its "
-    "limits (k_I >= limits.ki.min > 0). (ii) Fix omega = (1 - RATE_BACKOFF)*omega* and choose rho "
+    "limits (k_I >= limits.ki.min > 0). (ii) Fix omega = (1 - RATE_BACKOFF)*omega* (omega* itself "
+    "when the gain limits, not the LMIs, cap it) and choose rho "
     "and the gains maximising the scaled dissipation margin lambda_min(D^-1 Q38 D^-1), "
     "D = diag(1, rho), at the nominal bounds [N s/m]. (iii) At that rho, keeping that margin "
     "(to 1e-6), take the smallest k_F (least force-noise gain, best-damped stiff contact mode)."
@@ -745,7 +746,8 @@ def tune(
         ``k_I >= limits.ki.min > 0``: the integral action never vanishes). For a target ω
         the best ρ is the smallest (42) admits, ``ρ = ω(1 + ε)/(1 − ε)²``, because (41) and
         (43) only get harder as ρ grows; ω* is found by bisection on ω, one SDP per step.
-    (ii) fix ω = (1 − ``rate_backoff``)·ω* and sweep ρ (DPP Parameter; grid, then golden
+    (ii) fix ω = (1 − ``rate_backoff``)·ω* (ω* itself when the limits or a fixed ρ, not
+         (41)/(43), cap it: then the LMIs still have room at ω*) and sweep ρ (DPP Parameter; grid, then golden
          section in log ρ) maximising the scaled dissipation margin
          ``λ_min(D⁻¹ Q38 D⁻¹)``, D = diag(1, ρ), at the nominal bounds (N·s/m).
     (iii) at that ρ, keeping that margin (to 1e-6), minimise k_F (k_I = ω(1 + k_F) follows):
@@ -826,10 +828,12 @@ def tune(
     # ---- stage (i): the largest certified rate ω*
     if not ok_rate(w_lo):
         raise _diagnose(m, cnt, bounds, limits, gamma, fixed)
-    w_star = w_hi if ok_rate(w_hi) else _log_bisect(ok_rate, w_lo, w_hi, SYNTHESIS_BISECTION_RTOL)
+    capped = ok_rate(w_hi)  # ω* set by the limits (or the fixed ρ), not by (41)/(43)
+    w_star = w_hi if capped else _log_bisect(ok_rate, w_lo, w_hi, SYNTHESIS_BISECTION_RTOL)
 
-    # ---- stage (ii): at ω = (1 − δ) ω*, the ρ with the largest dissipation margin
-    w = max(w_lo, (1.0 - rb) * w_star)
+    # ---- stage (ii): at ω = (1 − δ) ω*, the ρ with the largest dissipation margin. When the
+    # limits (or a fixed ρ) cap ω*, the certificate has room left at ω* and nothing is given up.
+    w = w_star if capped else max(w_lo, (1.0 - rb) * w_star)
     m.set_rate(w)
     rho_lo = _RHO_PER_RATE * w
     if fixed is not None:

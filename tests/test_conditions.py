@@ -348,6 +348,23 @@ def test_region_grid_shrinks_with_phi():
     assert single.certified == bool(r1.certified[i, j])
 
 
+def test_plot_certified_region(tmp_path):
+    from lyapforce.plots import plot_certified_region
+
+    regs = [
+        certified_region_grid(1.0, 5.0, PlantBounds(lambda_max=6, phi=phi), kp_range=(50, 4000), kd_range=(5, 400), n_kp=40, n_kd=40)
+        for phi in (0.0, 16.0)
+    ]
+    fig = plot_certified_region(regs, tmp_path / "region.png", points={"tuned": (2000.0, 200.0)})
+    ax = fig.axes[0]
+    assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels[0].startswith("Φ = 0 kg") and labels[-1] == "tuned"
+    assert (tmp_path / "region.png").stat().st_size > 1000
+    with pytest.raises(SpecError, match="regions"):
+        plot_certified_region([])
+
+
 # --------------------------------------------------------------------------- bad input
 @pytest.mark.parametrize(
     ("kwargs", "field"),

@@ -148,6 +148,15 @@ def test_tune_default_problem_is_certified_within_limits():
     assert r.gains.ki >= p.limits.ki.lo
 
 
+def test_tune_rate_capped_by_limits_gives_nothing_up(point_mass):
+    p = point_mass
+    lim = dataclasses.replace(p.limits, ki=Range(0.5, 2.0, "limits.ki"))
+    r = syn.tune(p.bounds, lim, stiffness=p.environment, design=p.design)
+    assert r.check.certified and lim.contains(r.gains)
+    assert r.force_rate == pytest.approx(2.0 / (1 + lim.kf.lo), rel=1e-9)
+    assert {"limits.ki.max", "limits.kf.min"} <= set(r.active_limits)
+
+
 def test_tune_fixed_rho(point_mass):
     p = point_mass
     r = syn.tune(p.bounds, p.limits, stiffness=p.environment, design=DesignSpec(robustness_min=1.2, rho=5.0))
