@@ -379,3 +379,14 @@ def test_integrator_convergence_order(ur5, integrator, order):
             for s in (1, 2, 4)]
     ratios = np.array(errs[:-1]) / np.array(errs[1:])
     np.testing.assert_allclose(np.log2(ratios), order, atol=0.25)
+
+
+def test_tuned_gains_on_the_ur5_default_converge(ur5):
+    """The issue's acceptance run with the designed gains: choose_gains -> synthesis.tune."""
+    from lyapforce.simulate import choose_gains
+
+    choice = choose_gains(default_problem(), show_progress=False)
+    assert choice.source == "tuned" and choice.certified and choice.rho > 0
+    for scenario in ("contact", "unplanned"):
+        m = simulate(default_problem(), choice.gains, scenario=scenario, rho=choice.rho, robot=ur5).metrics
+        assert m.converged and m.final_tangential_error <= 1e-6, (scenario, m)
