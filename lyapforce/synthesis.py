@@ -747,9 +747,12 @@ def tune(
         the best ρ is the smallest (42) admits, ``ρ = ω(1 + ε)/(1 − ε)²``, because (41) and
         (43) only get harder as ρ grows; ω* is found by bisection on ω, one SDP per step.
     (ii) fix ω = (1 − ``rate_backoff``)·ω* (ω* itself when the limits or a fixed ρ, not
-         (41)/(43), cap it: then the LMIs still have room at ω*) and sweep ρ (DPP Parameter; grid, then golden
-         section in log ρ) maximising the scaled dissipation margin
-         ``λ_min(D⁻¹ Q38 D⁻¹)``, D = diag(1, ρ), at the nominal bounds (N·s/m).
+         (41)/(43), cap it: then the LMIs still have room at ω*) and sweep ρ (DPP Parameter;
+         grid, then golden section in log ρ) maximising the scaled dissipation margin
+         ``λ_min(D⁻¹ Q38 D⁻¹)``, D = diag(1, ρ), at the nominal bounds (N·s/m). With the
+         present blocks ``D⁻¹ Q38 D⁻¹ = [[k_D − ρ(λ_M + Φ/2), −k_D/2], [−k_D/2, k_P/ρ]]``
+         decreases with ρ, so the sweep ends at the smallest admissible ρ; it is kept
+         generic so that another margin (e.g. the unscaled μ) can be swapped in.
     (iii) at that ρ, keeping that margin (to 1e-6), minimise k_F (k_I = ω(1 + k_F) follows):
           the least force-error gain amplifies sensor noise least and keeps the stiff contact
           mode ``β s² + k_D s + (1 + k_F) k`` best damped.
