@@ -30,17 +30,32 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable, Mapping, Sequence
+import warnings
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from importlib import metadata
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
 from . import __version__
-from ._progress import progress_bar
-from .spec import Gains, Problem
+from ._progress import Progress, progress_bar
+from .bounds import BoundsResult, plant_bounds_for
+from .campaign import Uncertainty, run_campaign
+from .conditions import (
+    CheckResult,
+    certificate_failures,
+    certified_region_grid,
+    check,
+    linearized_decay_rate,
+)
+from .robots import load_robot
+from .simulate import SimulationResult, simulate
+from .spec import Gains, PlantBounds, Problem, RobotSpec
+from .synthesis import tune
+
+T = TypeVar("T")
 
 __all__ = [
     "Extremum",
@@ -573,17 +588,7 @@ def _vec(value: Any) -> tuple[float, ...] | None:
     return tuple(float(v) for v in np.ravel(np.asarray(value, dtype=float)))
 
 
-def _get(obj: Any, *names: str, default: Any = None) -> Any:
-    """First attribute (or mapping key) of ``obj`` among ``names`` that exists."""
-    for name in names:
-        if isinstance(obj, Mapping) and name in obj:
-            return obj[name]
-        if hasattr(obj, name):
-            return getattr(obj, name)
-    return default
-
-
-def _timed(timings: list[tuple[str, float]], name: str, fn: Callable[[], Any]) -> Any:
+def _timed(timings: list[tuple[str, float]], name: str, fn: Callable[[], T]) -> T:
     t0 = time.perf_counter()
     out = fn()
     timings.append((name, time.perf_counter() - t0))
@@ -602,42 +607,34 @@ def default_command(source: str | None) -> str:
 
 
 # --------------------------------------------------------------------------- stages
-def _bounds_stage(
-    problem: Problem, show_progress: bool | None, notes: list[str]
-) -> tuple[Any, BoundsSummary]:
-    """Stage 1: plant bounds (28), (37) via :func:`lyapforce.bounds.plant_bounds_for`."""
-    from .bounds import plant_bounds_for
+def _extremum(quantity: str, value: float | None, at: Any) -> Extremum | None:
+    if at is None or value is None:
+        return None
+    return Extremum(quantity=quantity, value=float(value), x=_vec(at.x), q=_vec(at.q))
 
-    br = plant_bounds_for(problem, show_progress=show_progress)
+
+def _bounds_stage(problem: Problem, notes: list[str]) -> tuple[PlantBounds, BoundsSummary]:
+    """Stage 1: plant bounds (28), (37) via :func:`lyapforce.bounds.plant_bounds_for`."""
+    br: BoundsResult = plant_bounds_for(problem, show_progress=False)
     pb = br.to_plant_bounds()
-    extrema = []
-    for key in ("lambda_min", "lambda_max", "phi"):
-        where = _get(br, f"{key}_at", f"where_{key}", default=None)
-        if where is None:
-            where = _get(_get(br, "where", "extrema", default={}) or {}, key, default=None)
-        if where is None:
-            continue
-        extrema.append(
-            Extremum(
-                quantity=key,
-                value=float(_get(br, key)),
-                x=_vec(_get(where, "x", default=None)),
-                q=_vec(_get(where, "q", default=None)),
-            )
-        )
-    robot_name = problem.robot.name if (problem.robot is not None and problem.bounds is None) else ""
-    notes.extend(f"bounds: {n}" for n in _get(br, "notes", default=()) or ())
+    notes.extend(f"bounds: {n}" for n in br.notes)
+    raw = problem.bounds is not None
+    extrema = (
+        _extremum("lambda_min", br.lambda_min, br.lambda_min_at),
+        _extremum("lambda_max", br.lambda_max, br.lambda_max_at),
+        _extremum("phi", br.phi, br.phi_at),
+    )
     summary = BoundsSummary(
         lambda_min=_opt_float(pb.lambda_min),
         lambda_max=float(pb.lambda_max),
         phi=float(pb.phi),
-        kind=str(_get(br, "kind", default="user")),
+        kind=str(br.kind),
         source=problem.bounds.source if problem.bounds is not None else pb.source,
-        robot=robot_name or ("" if problem.bounds is not None else str(_get(br, "robot", default=""))),
-        sigma_min_j=_opt_float(_get(br, "sigma_min_J", "sigma_min_j", default=None)),
-        samples=int(_get(br, "samples", default=0) or 0) or None,
-        safety_factor=float(_get(br, "safety_factor", default=1.0) or 1.0),
-        extrema=tuple(extrema),
+        robot="" if raw else str(br.robot),
+        sigma_min_j=_opt_float(br.sigma_min_J),
+        samples=int(br.samples) or None,
+        safety_factor=float(br.safety_factor),
+        extrema=tuple(e for e in extrema if e is not None),
     )
     return pb, summary
 
@@ -662,8 +659,8 @@ def _derivation_stage() -> DerivationSummary:
             derived=str(e.derived),
             note=str(e.note),
             assumption=str(e.assumption),
-            printed_latex=str(getattr(e, "printed_latex", "") or ""),
-            derived_latex=str(getattr(e, "derived_latex", "") or ""),
+            printed_latex=str(e.printed_latex),
+            derived_latex=str(e.derived_latex),
         )
         for e in d.equations
     )
@@ -683,12 +680,8 @@ def _describe_block(name: str) -> str:
     return next((text for prefix, text in _BLOCK_DESCRIPTIONS if name.startswith(prefix)), "")
 
 
-def _design_stage(problem: Problem, pb: Any, notes: list[str]) -> tuple[Any, DesignSummary]:
+def _design_stage(problem: Problem, pb: PlantBounds, notes: list[str]) -> tuple[CheckResult, DesignSummary]:
     """Stage 3: gains (tuned, or the problem's) and their check: window, slacks, margins."""
-    import warnings
-
-    from .conditions import check, linearized_decay_rate
-
     stiffness = _stiffness(problem)
     if problem.gains is not None:
         gains = problem.gains
@@ -699,8 +692,6 @@ def _design_stage(problem: Problem, pb: Any, notes: list[str]) -> tuple[Any, Des
         active: tuple[str, ...] = ()
         solver = ""
     else:
-        from .synthesis import tune
-
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             tuned = tune(pb, problem.limits, stiffness=stiffness, design=problem.design)
@@ -742,10 +733,8 @@ def _design_stage(problem: Problem, pb: Any, notes: list[str]) -> tuple[Any, Des
     return chk, summary
 
 
-def _certificate_stage(chk: Any) -> CertificateSummary:
+def _certificate_stage(chk: CheckResult) -> CertificateSummary:
     """Stage 4: the certificate's matrices and eigenvalues; the numpy re-check decides."""
-    from .conditions import certificate_failures
-
     cert = chk.certificate
     failures = tuple(certificate_failures(cert))
     blocks = []
@@ -783,7 +772,7 @@ RUN_METRICS: tuple[tuple[str, str, str], ...] = (
 )
 
 
-def _trace(res: Any, problem: Problem, points: int) -> Trace:
+def _trace(res: SimulationResult, problem: Problem, points: int) -> Trace:
     """Down-sample a :class:`lyapforce.simulate.SimulationResult` to what the plots show."""
     t = np.asarray(res.t, dtype=float)
     idx = np.unique(np.linspace(0, len(t) - 1, min(points, len(t))).round().astype(int))
@@ -806,9 +795,9 @@ def _trace(res: Any, problem: Problem, points: int) -> Trace:
     )
 
 
-def _run_summary(res: Any, problem: Problem, points: int) -> RunSummary:
+def _run_summary(res: SimulationResult, problem: Problem, points: int) -> RunSummary:
     m = res.metrics
-    metrics = tuple(Metric(label, _get(m, attr, default=None), unit) for attr, label, unit in RUN_METRICS)
+    metrics = tuple(Metric(label, getattr(m, attr), unit) for attr, label, unit in RUN_METRICS)
     s = res.summary
     return RunSummary(
         scenario=str(s.scenario),
@@ -823,8 +812,6 @@ def _simulation_problem(problem: Problem, notes: list[str]) -> Problem:
     """The problem the simulations run on: raw-bounds problems use the analytic point model."""
     if problem.robot is not None:
         return problem
-    from .spec import RobotSpec
-
     notes.append(
         "The problem gives raw bounds and no [robot]: the simulations use the analytic point "
         "model (robot.name = \"point\")."
@@ -833,12 +820,10 @@ def _simulation_problem(problem: Problem, notes: list[str]) -> Problem:
 
 
 def _runs_stage(
-    problem: Problem, gains: Gains, rho: float | None, settings: JobSettings, progress: Any
+    problem: Problem, gains: Gains, rho: float | None, settings: JobSettings, progress: Progress
 ) -> tuple[RunSummary, ...]:
     """Stage 5a: the paper's law against full compensation, and unplanned contact."""
-    from .robots import load_robot
-    from .simulate import simulate
-
+    assert problem.robot is not None  # _simulation_problem supplies one
     robot = load_robot(problem.robot)
     out = []
     for scenario, controller in (("contact", "paper"), ("contact", "full"), ("unplanned", "paper")):
@@ -872,14 +857,10 @@ CAMPAIGN_METRICS: tuple[tuple[str, str, str], ...] = (
 )
 
 
-def _campaign_stage(
-    problem: Problem, gains: Gains, rho: float | None, settings: JobSettings, show_progress: bool | None
-) -> CampaignSummary | None:
+def _campaign_stage(problem: Problem, gains: Gains, rho: float | None, settings: JobSettings) -> CampaignSummary | None:
     """Stage 5b: a small campaign over sampled uncertainty (:func:`lyapforce.campaign.run_campaign`)."""
     if settings.campaign_runs <= 0:
         return None
-    from .campaign import Uncertainty, run_campaign
-
     t0 = time.perf_counter()
     unc = Uncertainty()
     res = run_campaign(
@@ -890,7 +871,7 @@ def _campaign_stage(
         workers=settings.campaign_workers,
         duration=settings.duration,
         uncertainty=unc,
-        show_progress=show_progress,
+        show_progress=False,
     )
     s = res.summary
     sampled = (
@@ -906,7 +887,7 @@ def _campaign_stage(
         successes=int(s.successes),
         criteria=str(s.criteria),
         sampled=sampled,
-        worst=tuple(Metric(label, _get(s, attr, default=None), unit) for attr, label, unit in CAMPAIGN_METRICS),
+        worst=tuple(Metric(label, getattr(s, attr), unit) for attr, label, unit in CAMPAIGN_METRICS),
         seconds=time.perf_counter() - t0,
     )
 
@@ -917,10 +898,8 @@ def _log_range(lo: float, hi: float, value: float) -> tuple[float, float]:
     return (min(lo, value) / 3.0, max(hi, value) * 3.0)
 
 
-def _region_stage(problem: Problem, pb: Any, gains: Gains, settings: JobSettings) -> RegionGrid:
+def _region_stage(problem: Problem, pb: PlantBounds, gains: Gains, settings: JobSettings) -> RegionGrid:
     """Stage 6: the certified region on a (k_P, k_D) grid at the chosen k_F, k_I."""
-    from .conditions import certified_region_grid
-
     lim = problem.limits
     region = certified_region_grid(
         gains.kf,
@@ -967,8 +946,8 @@ def run_job(
         Quick mode (:data:`QUICK`): short simulations, a tiny campaign, a coarse region
         grid — for tests and previews. Default: :data:`FULL`.
     source : str, optional
-        Where the problem came from (a path), shown in the report; default
-        ``"built-in default"`` when ``problem`` is the default, else ``problem.name``.
+        Where the problem came from (a path, or ``"built-in default"``), shown in the
+        report; default ``problem.name``.
     command : str, optional
         The command that reproduces the report; default a ``lyapforce report`` line.
 
@@ -987,7 +966,7 @@ def run_job(
     notes: list[str] = []
     timings: list[tuple[str, float]] = []
     with progress_bar(len(STAGES) + 2, "main job", show=show_progress) as bar:
-        pb, bounds = _timed(timings, "bounds", lambda: _bounds_stage(problem, False, notes))
+        pb, bounds = _timed(timings, "bounds", lambda: _bounds_stage(problem, notes))
         bar.advance()
         derivation = _timed(timings, "derivation", _derivation_stage)
         bar.advance()
@@ -1002,7 +981,7 @@ def run_job(
             timings, "simulations", lambda: _runs_stage(sim_problem, design.gains, design.rho, settings, bar)
         )
         campaign = _timed(
-            timings, "campaign", lambda: _campaign_stage(sim_problem, design.gains, design.rho, settings, False),
+            timings, "campaign", lambda: _campaign_stage(sim_problem, design.gains, design.rho, settings),
         )
         bar.advance()
         region = _timed(timings, "region", lambda: _region_stage(problem, pb, design.gains, settings))
