@@ -35,12 +35,19 @@ DURATION = 5.0
 TARGET_RTF = 50.0
 
 
+#: Best CPU time of this process seen by the last :func:`_best` call, s (the machine is
+#: shared: CPU time is less sensitive than wall time to other processes' load).
+_LAST_CPU = [float("nan")]
+
+
 def _best(fn, repeat: int = 3) -> tuple[float, object]:
-    best, out = float("inf"), None
+    best, cpu, out = float("inf"), float("inf"), None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
         best = min(best, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
+    _LAST_CPU[0] = cpu
     return best, out
 
 
@@ -124,16 +131,18 @@ def rows() -> list[Row]:
     robot = load_robot(problem.robot)
     out: list[Row] = []
 
-    results = {}
+    results, cpus = {}, {}
     for integ in ("rk4", "semi-implicit"):
         results[integ] = _best(lambda integ=integ: simulate(
             problem, GAINS, scenario="contact", robot=robot, duration=DURATION,
-            sample_period=1e-3, integrator=integ, compute_lyapunov=False))
+            sample_period=1e-3, integrator=integ, compute_lyapunov=False), repeat=5)
+        cpus[integ] = _LAST_CPU[0]
     res = results["rk4"][1]
     wall_pd, x_pd = _peer_digital(problem, robot, res.q[0])
     for integ, (wall, r) in results.items():
         rtf = DURATION / wall
-        note = f"wall {wall * 1e3:.0f} ms for {int(DURATION / 1e-3)} samples; converged={r.metrics.converged}"
+        note = (f"wall {wall * 1e3:.0f} ms (CPU {cpus[integ] * 1e3:.0f} ms: {DURATION / cpus[integ]:.0f}x on CPU "
+                f"time) for {int(DURATION / 1e-3)} samples; converged={r.metrics.converged}")
         if integ == "rk4":
             note += (f"; ratio = solve_ivp-per-sample wall / ours ({wall_pd * 1e3:.0f} ms / {wall * 1e3:.0f} ms), "
                      f"|x_end ours - peer| = {np.linalg.norm(r.x[-1] - x_pd):.1e} m")
