@@ -10,14 +10,17 @@ semidefinite programming (cvxpy + Clarabel), a Lyapunov matrix with
 
 two families of P being available:
 
-* ``lyapunov="parameter"`` (default): ``P(B, k) = [[B, B W], [Wᵀ B, S(B, k)]]`` with a free
-  ``W`` (3x4) and ``S`` affine in the vertex parameters. Because ``F_0 = F_c + E_1 B⁻¹ H(k)``
-  (``E_1 = [I; 0; 0]``, ``H(k) = [-k_D I, k_P I + k'_F k n nᵀ, k_I k n]``), the ``B⁻¹``
-  cancels: ``P F_0 = P F_c + [I; Wᵀ] H(k)``, affine in ``(B, k)``, like (32). Both LMIs
-  are then affine in the parameters and holding at the vertices of the box implies
-  holding everywhere in it. The paper's P (30) is the member ``W = [-ρI, 0]``, so at
-  ``Φ = 0`` this certifies everything (41)–(43) certify, and more. It proves stability
-  for every *constant* B and k in the box (the linearised loop has constant B = B(x∞)).
+* ``lyapunov="parameter"`` (default): ``P(B, k) = [[τB, B W], [Wᵀ B, S(B, k)]]`` with a free
+  scale ``τ > 0``, a free ``W`` (3x4) and ``S`` multi-affine in the vertex parameters
+  (affine in each of β (or b_1, b_2, b_n) and k, with the products ``b·k``). Because
+  ``F_0 = F_c + E_1 B⁻¹ H(k)`` (``E_1 = [I; 0; 0]``,
+  ``H(k) = [-k_D I, k_P I + k'_F k n nᵀ, k_I k n]``), the ``B⁻¹`` cancels:
+  ``P F_0 = P F_c + [τI; Wᵀ] H(k)``, like (32). Both LMIs are then multi-affine in the
+  parameters, so for every z their quadratic forms take their extremes over the box at
+  its vertices: holding at the vertices implies holding everywhere in it. The paper's P
+  (30) is the member ``τ = 1``, ``W = [-ρI, 0]``, so at ``Φ = 0`` this certifies everything
+  (41)–(43) certify, and more. It proves stability for every *constant* B and k in the
+  box (the linearised loop has constant B = B(x∞)).
 * ``lyapunov="common"``: one constant ``X``. It must hold at the vertices of F's own
   polytope, so it also covers B and k varying arbitrarily in time; it is much more
   conservative (for a wide inertia range it is typically infeasible).
@@ -187,8 +190,9 @@ class PolytopicCertificate:
     condition_number : float
         Largest ``cond(P_v)`` over the vertices (balanced coordinates).
     theta_names : tuple of str
-        Parameters of P: ``("beta", "k")`` (isotropic), ``("b1", "b2", "bn", "k")``
-        (aligned; eigenvalues of B in the plane frame (7)), ``()`` (common).
+        Parameters of P: ``("beta", "k", "beta*k")`` (isotropic),
+        ``("b1", "b2", "bn", "k", "b1*k", "b2*k", "bn*k")`` (aligned; eigenvalues of B in
+        the plane frame (7)), ``()`` (common).
     P0 : tuple of tuple of float
         Constant part of P (``()`` when not certified).
     P_coeffs : tuple
@@ -236,13 +240,19 @@ class PolytopicCertificate:
         Bm = np.asarray(B, dtype=float)
         Bm = float(Bm) * np.eye(3) if Bm.ndim == 0 else Bm
         if self.theta_names[0] == "beta":
-            theta = [float(np.trace(Bm)) / 3.0, float(stiffness)]
+            theta = _theta((float(np.trace(Bm)) / 3.0,), float(stiffness))
         else:
             R = np.array(self.frame)
-            theta = [*np.diag(R.T @ Bm @ R), float(stiffness)]
+            theta = _theta(tuple(np.diag(R.T @ Bm @ R)), float(stiffness))
         for t, Pi in zip(theta, self.P_coeffs, strict=True):
             P = P + t * np.array(Pi)
         return P
+
+
+def _theta(b: tuple[float, ...], k: float) -> tuple[float, ...]:
+    """Parameters of P: the inertia eigenvalue(s) b, the stiffness k, and each product b·k."""
+    b = tuple(float(v) for v in b)
+    return (*b, float(k), *(v * float(k) for v in b))
 
 
 def _mat(a: np.ndarray) -> tuple[tuple[float, ...], ...]:
@@ -311,11 +321,11 @@ class PolytopicProblem:
             )
             R = self.frame
             if vertices == "isotropic":
-                self._thetas = [(float(B[0, 0]), k) for B, k in self._points]
-                self.theta_names = ("beta", "k")
+                self._thetas = [_theta((float(B[0, 0]),), k) for B, k in self._points]
+                self.theta_names = ("beta", "k", "beta*k")
             else:
-                self._thetas = [(*map(float, np.diag(R.T @ B @ R)), k) for B, k in self._points]
-                self.theta_names = ("b1", "b2", "bn", "k")
+                self._thetas = [_theta(tuple(np.diag(R.T @ B @ R)), k) for B, k in self._points]
+                self.theta_names = ("b1", "b2", "bn", "k", "b1*k", "b2*k", "bn*k")
             if lyapunov == "common":
                 self.theta_names = ()
         self._D: np.ndarray | None = None
@@ -377,6 +387,9 @@ class PolytopicProblem:
             Ps = [X for _ in self._points]
         else:
             self._W = cp.Variable((3, 4))
+            # P11 = τ B: the scale τ > 0 is free, so that the normalisation P ⪰ I does not
+            # fix the size of B (P F's first block row is then τ H, still affine).
+            self._scale = cp.Variable(nonneg=True)
             self._S = [
                 cp.Variable((4, 4), symmetric=True) for _ in range(len(self.theta_names) + 1)
             ]
@@ -384,7 +397,7 @@ class PolytopicProblem:
             for (B, _k), theta in zip(self._points, self._thetas, strict=True):
                 Bw = d1[:, None] * B * d1[None, :]
                 S = self._S[0] + sum(t * Si for t, Si in zip(theta, self._S[1:], strict=True))
-                P = cp.bmat([[Bw, Bw @ self._W], [self._W.T @ Bw, S]])
+                P = cp.bmat([[self._scale * Bw, Bw @ self._W], [self._W.T @ Bw, S]])
                 Ps.append((P + P.T) / 2)
         self._Ps = Ps
         Fc = np.zeros((nz, nz))
@@ -428,7 +441,7 @@ class PolytopicProblem:
                     L = Fw.T @ P + P @ Fw
                 else:
                     # P F = P F_c + [I; Wᵀ] H: the B⁻¹ of F cancels against P's first block column
-                    PF = P @ Fcw + cp.vstack([Hw, self._W.T @ Hw])
+                    PF = P @ Fcw + cp.vstack([self._scale * Hw, self._W.T @ Hw])
                     L = PF + PF.T
                 L = L + 2 * self._alpha * P
                 Ls = (L + L.T) / 2
@@ -551,7 +564,7 @@ class PolytopicProblem:
         for (B, _k), theta in zip(self._points, self._thetas, strict=True):
             Bw = d1[:, None] * B * d1[None, :]
             Sv = S[0] + sum(t * Si for t, Si in zip(theta, S[1:], strict=True))
-            out.append(np.block([[Bw, Bw @ W], [W.T @ Bw, Sv]]))
+            out.append(np.block([[self._scale.value * Bw, Bw @ W], [W.T @ Bw, Sv]]))
         return out
 
     def _recheck(
@@ -615,8 +628,9 @@ class PolytopicProblem:
         coeffs = []
         for Bdir, Si in zip(dirs, S[1 : 1 + len(dirs)], strict=True):
             Bw = d1[:, None] * Bdir * d1[None, :]
-            coeffs.append(back(np.block([[Bw, Bw @ W], [W.T @ Bw, Si]])))
-        coeffs.append(back(np.block([[Z3, Z34], [Z34.T, S[-1]]])))  # k
+            coeffs.append(back(np.block([[self._scale.value * Bw, Bw @ W], [W.T @ Bw, Si]])))
+        for Si in S[1 + len(dirs) :]:  # k and the products b·k: S block only
+            coeffs.append(back(np.block([[Z3, Z34], [Z34.T, Si]])))
         return P0, coeffs
 
 

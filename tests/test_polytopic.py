@@ -48,6 +48,19 @@ def test_parameter_dependent_certificate_holds_inside_the_box(rng, vertices):
         assert _strictly_negative(F.T @ Pm + Pm @ F)
 
 
+def test_wide_inertia_range_is_certified(rng):
+    """λ_m absent (fallback 1% of λ_M): a 100:1 inertia box, interior points re-checked."""
+    g = Gains(1000.0, 100.0, 1.0, 5.0)
+    wide = PlantBounds(lambda_max=5.0, phi=2.0)
+    cert = P.polytopic_certificate(g, wide, K, normal=N)
+    assert cert.certified
+    for beta in np.geomspace(0.05, 5.0, 9):
+        k = rng.uniform(*K)
+        Pm = cert.lyapunov_matrix(beta, k)
+        F = L.closed_loop_matrix(g, beta, k, N)
+        assert _strictly_positive(Pm) and _strictly_negative(F.T @ Pm + Pm @ F)
+
+
 def test_sdp_certifies_every_paper_certified_gain_and_more():
     """(41)–(43) at Φ = 0 ⊂ SDP-certified ⊂ stable, and the SDP adds gains (41)–(43) miss."""
     reg = P.polytopic_region(
