@@ -229,7 +229,26 @@ def build_context(job: JobResult) -> dict[str, Any]:
             "points": f"{len(r.kp)} × {len(r.kd)}",
             "gamma": fmt(r.robustness_min),
         }
+    facts = [
+        {"label": "plant bounds λ_M, Φ (kg)", "value": f"{fmt(job.bounds.lambda_max)}, {fmt(job.bounds.phi)} ({job.bounds.kind})"},
+        {"label": "ρ window (1/s)", "value": fmt_interval(d.rho_interval)},
+        {"label": "robustness factor γ* (required γ_min)", "value": f"{fmt(d.robustness)} ({fmt(d.robustness_min)})"},
+        {"label": "force-loop rate ω = k_I/(1 + k_F) (1/s)", "value": fmt(d.force_rate)},
+        {"label": "errata found in the paper", "value": str(sum(not e.agrees for e in job.derivation.equations))},
+    ]
+    for run in job.runs:
+        facts.append(
+            {
+                "label": f"simulation: {_SCENARIO.get(run.scenario, run.scenario)}, {_CONTROLLER.get(run.controller, run.controller)}",
+                "value": "converged to x∞ and f_d" if run.converged else "did not converge within the run",
+            }
+        )
+    if job.campaign is not None:
+        facts.append(
+            {"label": "campaign", "value": f"{job.campaign.successes} of {job.campaign.runs} runs succeeded"}
+        )
     return {
+        "facts": facts,
         "sections": [{"id": i, "title": t} for i, t in SECTIONS],
         "name": job.problem.name,
         "description": job.problem.description,

@@ -72,6 +72,7 @@ acting on the arm in operational space (2) in contact with a frictionless elasti
   ..d.design.gains.map(g => (sym(g.symbol), g.value, g.unit)).flatten(),
   emph[ρ], d.design.rho, [1/s],
 )
+#kv(d.facts)
 Predicted equilibrium (12)–(13): the force error vanishes, $f_infinity = f_d$, at the expense of a position error along $n$:
 #eqn("12", $ x_infinity = n f_(d n) / k + n n^T x_0 + (I - n n^T) x_d $)
 
