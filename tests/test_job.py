@@ -142,3 +142,23 @@ def test_versions_and_command(job: JobResult):
     assert [s for s, _ in job.timings] == [
         "bounds", "derivation", "design", "certificate", "simulations", "campaign", "region"
     ]
+
+
+def test_uncertified_gains_give_a_not_certified_report(tmp_path: Path):
+    """Given gains outside the region: the job still completes and says so."""
+    import dataclasses
+
+    from lyapforce.report import write_report_files
+    from lyapforce.spec import Gains
+
+    gains = Gains(kp=100.0, kd=10.0, kf=0.0, ki=5.0)
+    problem = dataclasses.replace(load_problem(POINT_MASS), gains=gains)
+    lo, hi = _window(gains.kp, gains.kd, gains.kf, gains.ki, 6.0, 4.0)
+    assert lo > hi  # the independent window is empty
+    job = run_job(problem, show_progress=False, quick=True)
+    assert job.design.gains == gains and job.design.origin == "given in the problem file"
+    assert not job.design.certified and not job.certificate.verified
+    assert job.design.rho_interval is None
+    assert job.certificate.failures
+    files = write_report_files(job, html=tmp_path / "r.html")
+    assert "NOT CERTIFIED" in files.html.read_text(encoding="utf-8")
