@@ -448,7 +448,10 @@ class LinearizedVerdict:
     lambda_min_assumed : bool
         λ_m was absent from the bounds and a fallback fraction of λ_M was used.
     samples : int
-        Number of ``(B, k)`` pairs whose eigenvalues were computed.
+        Number of ``(B, k)`` pairs whose eigenvalues were computed (before refinement).
+    refined : bool
+        A local search (Nelder–Mead over rotation, eigenvalues of B and k) started from the
+        worst sample; its result is included in ``max_real_part``.
     """
 
     stable: bool
@@ -460,6 +463,7 @@ class LinearizedVerdict:
     stiffness_range: tuple[float, float]
     lambda_min_assumed: bool
     samples: int
+    refined: bool = False
 
 
 def linearized_verdict(
@@ -472,6 +476,7 @@ def linearized_verdict(
     n_stiffness: int = 5,
     n_random: int = 40,
     seed: int = 0,
+    refine: bool = True,
 ) -> LinearizedVerdict:
     """Eigenvalues of the linearised loop for B within its bounds and k within its range.
 
@@ -495,6 +500,8 @@ def linearized_verdict(
         Passed to :func:`inertia_samples`.
     n_stiffness : int
         Number of stiffness values (geometric grid, at least 2 unless k_min = k_max).
+    refine : bool
+        Follow the samples with a local search for a worse ``(B, k)`` (any orientation).
 
     Returns
     -------
@@ -515,6 +522,13 @@ def linearized_verdict(
                 stable = False
             if re > worst[0]:
                 worst = (re, B, float(k))
+    if refine and lam_max > lam_min:
+        re, B, k = _refine_worst(gains, n, (lam_min, lam_max), (k_min, k_max), worst[1], worst[2])
+        if re > worst[0]:
+            worst = (re, B, k)
+            poles = np.linalg.eigvals(closed_loop_matrix(gains, B, k, n))
+            if re >= -LINEAR_STABILITY_RTOL * float(np.max(np.abs(poles))):
+                stable = False
     iso = bool(isotropic_stable(gains.kp, gains.kd, gains.kf, gains.ki, lam_max, k_max))
     return LinearizedVerdict(
         stable=stable,
@@ -526,7 +540,60 @@ def linearized_verdict(
         stiffness_range=(k_min, k_max),
         lambda_min_assumed=assumed,
         samples=len(Bs) * len(ks),
+        refined=bool(refine and lam_max > lam_min),
     )
+
+
+def _refine_worst(
+    gains: Gains,
+    n: np.ndarray,
+    lam: tuple[float, float],
+    krange: tuple[float, float],
+    B0: np.ndarray,
+    k0: float,
+) -> tuple[float, np.ndarray, float]:
+    """Local ascent of max Re λ(F_0(B, k)) over all B in [λ_m, λ_M] and k in range.
+
+    B = Q diag(b) Qᵀ with Q = exp(skew(a)) and b, log k mapped through a logistic function
+    into their intervals, so the search is unconstrained (Nelder–Mead from the worst sample).
+    """
+    from scipy.optimize import minimize
+    from scipy.spatial.transform import Rotation
+
+    lo, hi = lam
+    lk = (np.log(krange[0]), np.log(krange[1]))
+    eps = 1e-6
+
+    def logit(x: np.ndarray) -> np.ndarray:
+        x = np.clip(x, eps, 1 - eps)
+        return np.log(x / (1 - x))
+
+    def unpack(t: np.ndarray) -> tuple[np.ndarray, float]:
+        Q = Rotation.from_rotvec(t[:3]).as_matrix()
+        b = lo + (hi - lo) / (1 + np.exp(-t[3:6]))
+        k = (
+            float(np.exp(lk[0] + (lk[1] - lk[0]) / (1 + np.exp(-t[6]))))
+            if lk[1] > lk[0]
+            else krange[0]
+        )
+        return Q @ np.diag(b) @ Q.T, k
+
+    def f(t: np.ndarray) -> float:
+        B, k = unpack(t)
+        return -float(np.max(np.linalg.eigvals(closed_loop_matrix(gains, B, k, n)).real))
+
+    w, V = np.linalg.eigh(0.5 * (B0 + B0.T))
+    if np.linalg.det(V) < 0:
+        V[:, 0] = -V[:, 0]
+    kk = (np.log(k0) - lk[0]) / (lk[1] - lk[0]) if lk[1] > lk[0] else 0.5
+    t0 = np.concatenate(
+        [Rotation.from_matrix(V).as_rotvec(), logit((w - lo) / (hi - lo)), logit(np.array([kk]))]
+    )
+    res = minimize(
+        f, t0, method="Nelder-Mead", options={"maxfev": 400, "xatol": 1e-6, "fatol": 1e-9}
+    )
+    B, k = unpack(res.x)
+    return -float(res.fun), B, k
 
 
 # --------------------------------------------------------------------------- regions
