@@ -177,6 +177,26 @@ def test_linearized_verdict_stable_and_unstable():
     assert np.allclose(bad.worst_B, 5.0 * np.eye(3))
 
 
+def test_anisotropic_search_finds_nothing_worse_than_lambda_max(rng):
+    """Observed fact (not a theorem): over random gains stable at B = λ_M I, k = k_max, the
+    sampled and locally optimised unaligned inertias stay stable and no worse than the worst
+    isotropic βI."""
+    n = 0
+    while n < 8:
+        g = _random_gains(rng)
+        if not L.isotropic_stable(g.kp, g.kd, g.kf, g.ki, 5.0, 5e4):
+            continue
+        n += 1
+        v = L.linearized_verdict(g, BOUNDS, ENV, n_random=20, n_stiffness=3)
+        assert v.refined and v.stable
+        iso = max(  # the worst isotropic pole, on a fine (β, k) grid
+            np.linalg.eigvals(L.closed_loop_matrix(g, b, k, ENV.n)).real.max()
+            for b in np.geomspace(1.0, 5.0, 30)
+            for k in np.geomspace(5e3, 5e4, 10)
+        )
+        assert v.max_real_part <= iso + 1e-3 * abs(iso)
+
+
 def test_linearized_verdict_without_lambda_min_says_so():
     v = L.linearized_verdict(
         Gains(1000, 100, 1, 5), PlantBounds(lambda_max=5.0, phi=2.0), (5e3, 5e4)
