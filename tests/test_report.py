@@ -221,6 +221,30 @@ def test_fmt(value, text):
     assert fmt(value) == text
 
 
+# --------------------------------------------------------------------------- MathML
+@pytest.mark.parametrize(
+    ("latex", "text"),
+    [
+        (r"\text{<script>alert(1)</script>}", r"<code>\text{&lt;script&gt;alert(1)&lt;/script&gt;}</code>"),
+        (r"\frac{", r"<code>\frac{</code>"),
+        (r"a < b & c", "<code>a &lt; b &amp; c</code>"),
+    ],
+    ids=["script-in-text", "unbalanced", "unescaped-ampersand"],
+)
+def test_to_mathml_refuses_unsafe_or_broken_output(latex: str, text: str):
+    from lyapforce.report.math import to_mathml
+
+    assert str(to_mathml(latex)) == text
+
+
+def test_fixed_equations_convert_to_mathml():
+    from lyapforce.report.math import EQUATIONS, to_mathml
+
+    for key, latex in EQUATIONS.items():
+        out = str(to_mathml(latex, display=True))
+        assert out.startswith("<math") and 'display="block"' in out, key
+
+
 # --------------------------------------------------------------------------- HTML
 def test_html_parses_and_has_every_section(html: str):
     p = _parse(html)

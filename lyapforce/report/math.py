@@ -8,8 +8,9 @@ fails to convert is shown as escaped text instead.
 from __future__ import annotations
 
 from functools import lru_cache
+from xml.etree import ElementTree
 
-from markupsafe import Markup, escape
+from markupsafe import Markup
 
 __all__ = ["to_mathml", "EQUATIONS"]
 
@@ -49,8 +50,39 @@ def _convert(latex: str, display: str) -> str:
     return latex2mathml.converter.convert(latex, display=display)
 
 
+_MATHML_NS = "{http://www.w3.org/1998/Math/MathML}"
+
+#: Presentation-MathML elements the report lets through (anything else is refused).
+_MATHML_ELEMENTS = frozenset(
+    "math mrow mi mn mo ms mtext mspace msub msup msubsup mfrac msqrt mroot mstyle merror "
+    "mpadded mphantom mfenced menclose munder mover munderover mmultiscripts mprescripts none "
+    "mtable mtr mtd mlabeledtr semantics".split()
+)
+
+
+def _is_clean_mathml(markup: str) -> bool:
+    """Whether ``markup`` is well-formed XML made of MathML elements only, with no
+    event-handler or link attributes (latex2mathml does not escape everything it copies)."""
+    try:
+        root = ElementTree.fromstring(markup)
+    except ElementTree.ParseError:
+        return False
+    for el in root.iter():
+        tag = str(el.tag)
+        if not tag.startswith(_MATHML_NS) or tag[len(_MATHML_NS):] not in _MATHML_ELEMENTS:
+            return False
+        for name in el.attrib:
+            local = name.rsplit("}", 1)[-1].lower()
+            if local.startswith("on") or local in ("href", "src"):
+                return False
+    return True
+
+
 def to_mathml(latex: str, *, display: bool = False) -> Markup:
     """Convert LaTeX to a MathML ``<math>`` element, safe to insert into the HTML.
+
+    The converter's output is inserted only if it parses as XML and holds nothing but
+    MathML elements; otherwise the LaTeX is shown as escaped text.
 
     Parameters
     ----------
@@ -67,8 +99,7 @@ def to_mathml(latex: str, *, display: bool = False) -> Markup:
     try:
         out = _convert(latex, "block" if display else "inline")
     except Exception:  # noqa: BLE001 - latex2mathml raises assorted errors on odd input
+        out = ""
+    if not out or not _is_clean_mathml(out):
         return Markup("<code>{}</code>").format(latex)
-    # latex2mathml escapes text it emits; the result holds no user markup.
-    if "<script" in out.lower():  # pragma: no cover - defensive
-        return Markup("<code>{}</code>").format(escape(latex))
     return Markup(out)
