@@ -44,7 +44,9 @@ Worst case over the inertia. V depends on the state through ``B = B(x)``; only
 * ρ. Any ρ in the window of (41)–(43) gives a valid region (Φ taken at ``e_max``); the
   one maximising the guaranteed error at rest is chosen (bounded scalar search).
 
-The model is that of (27): permanent (bilateral) elastic contact. An unplanned-contact
+The bounds λ_m, λ_M and Φ must hold over every x with ``||x∞ - x|| <= e_max`` (for every
+k of the range, x∞ moves with k by (12)). The model is that of (27): permanent
+(bilateral) elastic contact. An unplanned-contact
 start in free space is outside this analysis.
 """
 

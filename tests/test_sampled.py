@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import control
 import numpy as np
 import pytest
@@ -9,7 +11,7 @@ import pytest
 from lyapforce import linear as L
 from lyapforce import sampled as S
 from lyapforce.errors import SpecError
-from lyapforce.spec import Gains, PlantBounds, default_problem
+from lyapforce.spec import Gains, PlantBounds, default_problem, to_dict
 
 BOUNDS = PlantBounds(lambda_max=5.0, phi=2.0, lambda_min=1.0)
 K = (5.0e3, 5.0e4)
@@ -138,3 +140,22 @@ def test_constraint_from_the_default_problem():
 def test_bad_input_raises_spec_error(call, match):
     with pytest.raises(SpecError, match=match):
         call()
+
+
+def test_results_are_json_values():
+    """Every result of the issue-7 modules serialises through spec.to_dict."""
+    from lyapforce import attraction as A
+    from lyapforce import polytopic as P
+
+    results = [
+        L.linearized_verdict(GAINS, BOUNDS, K, n_random=4, refine=False),
+        L.region_comparison(BOUNDS, K, 1.0, 5.0, [100.0, 1000.0], [10.0, 100.0]),
+        P.polytopic_certificate(GAINS, BOUNDS, K),
+        A.region_of_attraction(Gains(2000.0, 150.0, 2.0, 15.0), BOUNDS, K, 0.05),
+        S.sampled_verdict(GAINS, BOUNDS, K, 1e-3),
+        S.max_sample_period(GAINS, BOUNDS, K),
+        S.SamplePeriodConstraint(1e-3, BOUNDS, K),
+    ]
+    for r in results:
+        d = json.loads(json.dumps(to_dict(r)))
+        assert set(d) == set(r.__dataclass_fields__)
