@@ -120,10 +120,63 @@ def check_command(
         k_min = k_max = k_min if k_max is None else k_max
     stiffness = None if k_min is None else (k_min, k_max)
     res = check(gains, bounds, rho=rho, stiffness=stiffness)
+    # Issue 7: beside the certificate, the eigenvalue verdict of the linearised loop (27) over
+    # the inertia bounds and the stiffness range; it needs the range, so only when one is given.
+    lin = None
+    if stiffness is not None:
+        from ..linear import linearized_verdict
+
+        lin = linearized_verdict(gains, bounds, stiffness)
     if as_json:
-        emit_json(check_json(res))
+        doc = check_json(res)
+        doc["linearized"] = None if lin is None else linearized_json(lin)
+        emit_json(doc)
     else:
         typer.echo(render_check(res))
+        typer.echo("")
+        typer.echo(render_linearized(lin))
+
+
+def linearized_json(lin) -> dict:  # noqa: ANN001 - LinearizedVerdict, imported lazily
+    """The ``linearized`` entry of ``check --json``: ``stable``, ``max_real_part`` and the rest.
+
+    Parameters
+    ----------
+    lin : LinearizedVerdict
+        The verdict of :func:`lyapforce.linear.linearized_verdict`.
+
+    Returns
+    -------
+    dict
+    """
+    return to_dict(lin)
+
+
+def render_linearized(lin) -> str:  # noqa: ANN001 - LinearizedVerdict or None
+    """One paragraph on the linearised loop's eigenvalues (or how to get them).
+
+    Parameters
+    ----------
+    lin : LinearizedVerdict or None
+        The verdict, or None when no stiffness range was given.
+
+    Returns
+    -------
+    str
+    """
+    if lin is None:
+        return "linearised verdict: give --k-min/--k-max (and --lambda-min) to compute it."
+    lm, lM = lin.lambda_range
+    km, kM = lin.stiffness_range
+    text = (
+        f"linearised loop (27) at the equilibrium, B in [{_g(lm)}, {_g(lM)}] kg, k in [{_g(km)}, {_g(kM)}] N/m: "
+        f"{'stable' if lin.stable else 'NOT stable'}, max Re λ = {_g(lin.max_real_part)} 1/s "
+        f"({lin.samples} sampled (B, k) pairs{', refined' if lin.refined else ''}; a search, not a proof, "
+        "for anisotropic B)"
+    )
+    if lin.lambda_min_assumed:
+        text += "\n  λ_m was not given: a fallback fraction of λ_M was used."
+    return text
 
 
 def register(app: typer.Typer) -> None:

@@ -1,0 +1,44 @@
+"""``lyapforce check`` reports the linearised verdict (issue 7) beside the certificate."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from lyapforce.cli import app
+
+runner = CliRunner()
+BOUNDS = ["--lambda-max", "31.6", "--lambda-min", "4.3", "--phi", "16.7"]
+RANGE = ["--k-min", "5000", "--k-max", "50000"]
+
+
+def _check(*args: str) -> dict:
+    result = runner.invoke(app, ["check", *args, "--json"])
+    assert result.exit_code == 0, result.output
+    return json.loads(result.stdout)
+
+
+def test_certified_gains_are_linearly_stable():
+    doc = _check("--kp", "2000", "--kd", "200", "--kf", "1", "--ki", "5", *BOUNDS, *RANGE)
+    assert doc["certified"] is True
+    assert doc["linearized"]["stable"] is True
+    assert doc["linearized"]["max_real_part"] < 0
+
+
+@pytest.mark.parametrize("kd", ["1", "0.5"], ids=["kd-1", "kd-0.5"])
+def test_underdamped_gains_are_reported_unstable(kd):
+    # Routh-Hurwitz of the normal loop beta s^3 + k_D s^2 + (k_P + k'_F k) s + k_I k fails:
+    # k_D (k_P + k) = 0.5..1 * 5.01e4  <  beta k_I k = 31.6 * 50 * 5e4.
+    doc = _check("--kp", "100", "--kd", kd, "--kf", "0", "--ki", "50", *BOUNDS, *RANGE)
+    assert doc["certified"] is False
+    assert doc["linearized"]["stable"] is False
+    assert doc["linearized"]["max_real_part"] > 0
+
+
+def test_no_stiffness_range_means_no_linearised_verdict():
+    doc = _check("--kp", "2000", "--kd", "200", "--kf", "1", "--ki", "5", *BOUNDS)
+    assert doc["linearized"] is None
+    text = runner.invoke(app, ["check", "--kp", "2000", "--kd", "200", "--kf", "1", "--ki", "5", *BOUNDS])
+    assert "--k-min" in text.stdout
