@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
-import numpy as np
+import os
+
+# The suite is dominated by small-matrix linear algebra; on a 2-core machine OpenBLAS threads
+# only contend (measured 2-5x slower). Set before numpy is imported; a caller's value wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
 import pytest
 
 
