@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -34,12 +35,15 @@ class TuneRun:
         ``"given"`` or the kind reported by :func:`lyapforce.bounds.plant_bounds_for`.
     result : TuneResult
         The design.
+    sampled : SampledTuneResult or None
+        The sampled-data verdict at T when the period was a constraint.
     """
 
     problem: Problem
     bounds: PlantBounds
     bounds_kind: str
     result: TuneResult
+    sampled: Any = None
 
 
 def problem_bounds(problem: Problem, *, show_progress: bool | None = None) -> tuple[PlantBounds, str]:
@@ -65,7 +69,13 @@ def problem_bounds(problem: Problem, *, show_progress: bool | None = None) -> tu
     return res.to_plant_bounds(), str(res.kind)
 
 
-def tune_problem(problem: Problem, *, show_progress: bool | None = None, solver: str = "CLARABEL") -> TuneRun:
+def tune_problem(
+    problem: Problem,
+    *,
+    show_progress: bool | None = None,
+    solver: str = "CLARABEL",
+    sample_period: bool = True,
+) -> TuneRun:
     """Bounds, then :func:`lyapforce.synthesis.tune` with the problem's limits, stiffness, design.
 
     Parameters
@@ -76,18 +86,45 @@ def tune_problem(problem: Problem, *, show_progress: bool | None = None, solver:
         Progress bar of the bound search.
     solver : str
         ``"CLARABEL"`` or ``"SCS"``.
+    sample_period : bool
+        Require the sampled-data loop at ``simulation.sample_period`` (when > 0) to be stable
+        (:func:`lyapforce.sampled.tune_sampled`); False designs for continuous time only.
 
     Returns
     -------
     TuneRun
     """
     bounds, kind = problem_bounds(problem, show_progress=show_progress)
+    if problem.simulation.sample_period > 0 and sample_period:
+        # Issue 7: the controller's period T (simulation.sample_period) as a design constraint.
+        from ..sampled import SamplePeriodConstraint, tune_sampled
+
+        constraint = SamplePeriodConstraint.from_problem(problem, bounds)
+        st = tune_sampled(
+            bounds, problem.limits, stiffness=problem.environment, design=problem.design,
+            constraint=constraint, solver=solver,
+        )
+        return TuneRun(problem=problem, bounds=bounds, bounds_kind=kind, result=st.tune, sampled=st)
     res = tune(bounds, problem.limits, stiffness=problem.environment, design=problem.design, solver=solver)
     return TuneRun(problem=problem, bounds=bounds, bounds_kind=kind, result=res)
 
 
 def _g(v: float) -> str:
     return "inf" if math.isinf(v) else f"{v:.6g}"
+
+
+def _sampled_line(run: TuneRun) -> str:
+    st = run.sampled
+    if st is None:
+        return "sample period: not a constraint (continuous-time design)"
+    v = st.verdict
+    text = (
+        f"sample period T = {_g(v.sample_period)} s{' with one-sample delay' if v.delay else ''}: "
+        f"sampled-data loop stable, spectral radius {v.spectral_radius:.6g} ({v.samples} (B, k) vertices)"
+    )
+    if st.rounds > 1:
+        text += f"; k_F capped at {_g(st.kf_max_used)} to meet it ({st.rounds} designs)"
+    return text
 
 
 def render_tune(run: TuneRun) -> str:
@@ -126,6 +163,8 @@ def render_tune(run: TuneRun) -> str:
         f"dissipation margin μ = {_g(m.dissipation)} (mixed units); scaled μ_s = {_g(m.dissipation_scaled)} N·s/m",
         f"robustness γ* = {_g(m.robustness)} (required >= {_g(r.robustness_required)})",
         "",
+        _sampled_line(run),
+        "",
         f"objective: {r.objective}",
         "",
         f"solver: {r.stats.solver}, last status {r.stats.status}, {r.stats.solves} SDPs"
@@ -143,10 +182,13 @@ def tune_command(
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
     solver: str = typer.Option("CLARABEL", "--solver", help="CLARABEL or SCS."),
+    continuous: bool = typer.Option(
+        False, "--continuous", help="Ignore simulation.sample_period: design for continuous time."
+    ),
 ) -> None:
     """Design certified gains: maximise the force-loop rate, then the dissipation margin."""
     problem = load_problem_arg(problem_file)
-    run = tune_problem(problem, show_progress=False if quiet else None, solver=solver)
+    run = tune_problem(problem, show_progress=False if quiet else None, solver=solver, sample_period=not continuous)
     if as_json:
         emit_json(
             {
@@ -165,6 +207,7 @@ def tune_command(
                 "robustness_required": run.result.robustness_required,
                 "stats": to_dict(run.result.stats),
                 "check": to_dict(run.result.check),
+                "sampled": None if run.sampled is None else to_dict(run.sampled.verdict),
             }
         )
     else:
