@@ -51,6 +51,7 @@ from .conditions import (
     linearized_decay_rate,
 )
 from .robots import load_robot
+from .sampled import SampledVerdict, SamplePeriodConstraint, tune_sampled
 from .simulate import SimulationResult, simulate
 from .spec import Gains, PlantBounds, Problem, RobotSpec
 from .synthesis import tune
@@ -251,6 +252,9 @@ class DesignSummary:
         Gain limits at which the design sits.
     solver : str
         Solver name and status.
+    sampled : str
+        The sampled-data verdict at the controller's period T (zero-order hold), or why none
+        was made.
     """
 
     gains: Gains
@@ -268,6 +272,7 @@ class DesignSummary:
     objective: str = ""
     active_limits: tuple[str, ...] = ()
     solver: str = ""
+    sampled: str = ""
 
 
 @dataclass(frozen=True)
@@ -680,9 +685,21 @@ def _describe_block(name: str) -> str:
     return next((text for prefix, text in _BLOCK_DESCRIPTIONS if name.startswith(prefix)), "")
 
 
+def _sampled_text(v: SampledVerdict) -> str:
+    delay = " with a one-sample delay" if v.delay else ""
+    state = "stable" if v.stable else "UNSTABLE"
+    return (
+        f"T = {v.sample_period:.4g} s{delay} (zero-order hold): sampled-data loop {state}, "
+        f"spectral radius {v.spectral_radius:.6g} over {v.samples} (B, k) vertices"
+    )
+
+
 def _design_stage(problem: Problem, pb: PlantBounds, notes: list[str]) -> tuple[CheckResult, DesignSummary]:
     """Stage 3: gains (tuned, or the problem's) and their check: window, slacks, margins."""
     stiffness = _stiffness(problem)
+    period = float(problem.simulation.sample_period)
+    constraint = SamplePeriodConstraint.from_problem(problem, pb) if period > 0 else None
+    sampled_text = "continuous-time controller (T = 0): no sampled-data constraint"
     if problem.gains is not None:
         gains = problem.gains
         chk = check(gains, pb, rho=problem.design.rho, stiffness=stiffness)
@@ -691,20 +708,30 @@ def _design_stage(problem: Problem, pb: PlantBounds, notes: list[str]) -> tuple[
         objective = "none: the gains were given in the problem file, not designed"
         active: tuple[str, ...] = ()
         solver = ""
+        if constraint is not None:
+            sampled_text = _sampled_text(constraint.verdict(gains))
     else:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            tuned = tune(pb, problem.limits, stiffness=stiffness, design=problem.design)
+            if constraint is not None:
+                # As `lyapforce tune` does: the controller's period T is a design constraint.
+                st = tune_sampled(pb, problem.limits, stiffness=stiffness, design=problem.design, constraint=constraint)
+                tuned = st.tune
+                sampled_text = _sampled_text(st.verdict)
+                if st.rounds > 1:
+                    sampled_text += f"; k_F capped at {st.kf_max_used:.4g} to meet it ({st.rounds} designs)"
+            else:
+                tuned = tune(pb, problem.limits, stiffness=stiffness, design=problem.design)
         notes.extend(f"tune: {w.message}" for w in caught)
         gains, chk = tuned.gains, tuned.check
         decay = tuned.decay_rate.rate
         origin = "tuned by lyapforce.synthesis.tune"
         objective = str(tuned.objective)
         active = tuple(str(a) for a in tuned.active_limits)
-        st = tuned.stats
+        st_ = tuned.stats
         solver = (
-            f"{st.solver}, status {st.status}; {st.solves} SDP solves "
-            f"({st.inaccurate} inaccurate, {st.failures} failed) in {st.wall_time:.2g} s"
+            f"{st_.solver}, status {st_.status}; {st_.solves} SDP solves "
+            f"({st_.inaccurate} inaccurate, {st_.failures} failed) in {st_.wall_time:.2g} s"
         )
     if chk.reason:
         notes.append(f"check: {chk.reason}")
@@ -729,6 +756,7 @@ def _design_stage(problem: Problem, pb: PlantBounds, notes: list[str]) -> tuple[
         objective=objective,
         active_limits=active,
         solver=solver,
+        sampled=sampled_text,
     )
     return chk, summary
 

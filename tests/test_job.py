@@ -64,6 +64,8 @@ def test_tuned_gains_are_certified_within_limits_and_window(job: JobResult):
     assert all(c.holds and c.slack > 0 for c in d.conditions)
     assert d.robustness >= job.problem.design.robustness_min
     assert d.force_rate == pytest.approx(g.ki / (1 + g.kf), rel=REL_TOL)
+    # Designed like `lyapforce tune`: the 1 kHz controller period is a constraint.
+    assert "sampled-data loop stable" in d.sampled
 
 
 def test_certificate_eigenvalues_match_numpy(job: JobResult):

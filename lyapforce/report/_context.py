@@ -300,6 +300,7 @@ def build_context(job: JobResult) -> dict[str, Any]:
             "objective": d.objective,
             "active_limits": ", ".join(d.active_limits) or "none",
             "solver": d.solver or "—",
+            "sampled": d.sampled or "—",
         },
         "certificate": {
             "rho": fmt(cert.rho),

@@ -154,6 +154,8 @@ Gains #d.design.origin\; certified: *#d.design.certified*.
 
 *Active limits:* #d.design.active_limits. *Solver:* #d.design.solver.
 
+*Digital controller:* #d.design.sampled.
+
 = Certificate
 $rho$ = #d.certificate.rho 1/s. Each matrix below is evaluated at the worst-case inertia and
 stiffness and its eigenvalues are computed with `numpy.linalg.eigvalsh`; a matrix counts as
