@@ -504,6 +504,8 @@ class JobResult:
         Wall time of each stage, s.
     notes : tuple of str
         Warnings raised along the way (solver inaccurate, a stage skipped, ...).
+    settings : JobSettings, optional
+        The sizes of the work done (:data:`QUICK` or :data:`FULL`).
     """
 
     problem: Problem
@@ -521,6 +523,7 @@ class JobResult:
     region: RegionGrid | None = None
     timings: tuple[tuple[str, float], ...] = ()
     notes: tuple[str, ...] = field(default=())
+    settings: JobSettings | None = None
 
 
 # --------------------------------------------------------------------------- settings
@@ -1030,4 +1033,5 @@ def run_job(
         region=region,
         timings=tuple(timings),
         notes=tuple(notes),
+        settings=settings,
     )

@@ -88,6 +88,7 @@ def test_derivation_reports_the_errata(job: JobResult):
 
 
 def test_runs_compare_both_laws_and_unplanned_contact(job: JobResult):
+    assert job.settings == QUICK and job.quick
     keys = [(r.scenario, r.controller) for r in job.runs]
     assert keys == [("contact", "paper"), ("contact", "full"), ("unplanned", "paper")]
     for run in job.runs:

@@ -126,10 +126,18 @@ def _problem_rows(job: JobResult) -> dict[str, list[dict[str, str]]]:
     out["Design and simulation"] = [
         {"label": "required robustness factor γ_min", "value": fmt(p.design.robustness_min)},
         {"label": "fixed ρ", "value": "chosen by the design" if p.design.rho is None else f"{fmt(p.design.rho)} 1/s"},
-        {"label": "simulated time", "value": f"{fmt(p.simulation.duration)} s" + (" (quick mode: shortened)" if job.quick else "")},
+        {"label": "simulated time", "value": _duration_text(job)},
         {"label": "controller sample period T", "value": "continuous" if p.simulation.sample_period == 0 else f"{fmt(p.simulation.sample_period)} s"},
     ]
     return out
+
+
+def _duration_text(job: JobResult) -> str:
+    asked = job.problem.simulation.duration
+    ran = job.settings.duration if job.settings is not None else None
+    if ran is None or ran == asked:
+        return f"{fmt(asked)} s per run"
+    return f"{fmt(ran)} s per run (quick mode; the problem asks {fmt(asked)} s)"
 
 
 def _bounds(job: JobResult) -> dict[str, Any]:
