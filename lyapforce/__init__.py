@@ -4,17 +4,20 @@ Implements and checks S. Chiaverini and B. Siciliano, *On the stability of a
 force/position control scheme for robot manipulators*: the parallel law (16)
 (PD on position + gravity compensation + force feed-forward + PI on force) and
 its Lyapunov proof, eqs. (26)-(43).
+
+The public names below are re-exported lazily (PEP 562): ``import lyapforce`` loads
+only the errors and the specifications; sympy, cvxpy, Pinocchio, python-control and
+matplotlib are imported by the first use of a name that needs them.
 """
 
 from __future__ import annotations
 
+import importlib
+from typing import Any
+
 __version__ = "0.1.0"
 
-from .attraction import RegionOfAttraction, region_of_attraction
-from .bounds import BoundsResult, compute_bounds, plant_bounds_for
-from .campaign import CampaignResult, Uncertainty, run_campaign
-from .conditions import CheckResult, check, check_many, linearized_decay_rate, verify_certificate
-from .errors import (
+from .errors import (  # noqa: E402 - cheap, always loaded
     CertificateError,
     InfeasibleError,
     LyapforceError,
@@ -25,20 +28,7 @@ from .errors import (
     SolverInaccurateWarning,
     SpecError,
 )
-from .job import JobResult, run_job
-from .linear import LinearizedVerdict, RegionComparison, linearized_verdict, region_comparison
-from .polytopic import PolytopicCertificate, max_decay_rate, polytopic_certificate
-from .robots import OperationalState, PointRobot, Robot, load_robot
-from .sampled import SampledVerdict, SamplePeriodConstraint, max_sample_period, sampled_verdict
-from .simulate import (
-    GainChoice,
-    SensorModel,
-    SimulationMetrics,
-    SimulationResult,
-    choose_gains,
-    equilibrium,
-)
-from .spec import (
+from .spec import (  # noqa: E402
     DesignSpec,
     Environment,
     GainLimits,
@@ -54,7 +44,26 @@ from .spec import (
     load_problem,
     problem_from_dict,
 )
-from .synthesis import RepairResult, TuneResult, repair, tune
+
+#: Submodule → the names it provides, imported on first attribute access.
+_LAZY: dict[str, tuple[str, ...]] = {
+    "errors": ('CertificateError', 'InfeasibleError', 'LyapforceError', 'RobotModelError', 'SimulationError', 'SingularWorkspaceError', 'SolverError', 'SolverInaccurateWarning', 'SpecError',),
+    "spec": ('DesignSpec', 'Environment', 'GainLimits', 'Gains', 'PlantBounds', 'Problem', 'Range', 'RobotSpec', 'SimulationSpec', 'Task', 'Workspace', 'default_problem', 'load_problem', 'problem_from_dict',),
+    "symbolic": ('derive', 'numeric_forms', 'Derivation', 'EquationCheck',),
+    "conditions": ('CheckResult', 'check', 'check_many', 'linearized_decay_rate', 'verify_certificate',),
+    "synthesis": ('RepairResult', 'TuneResult', 'repair', 'tune',),
+    "robots": ('OperationalState', 'PointRobot', 'Robot', 'load_robot',),
+    "bounds": ('BoundsResult', 'compute_bounds', 'plant_bounds_for',),
+    "simulate": ('GainChoice', 'SensorModel', 'SimulationMetrics', 'SimulationResult', 'choose_gains', 'equilibrium',),
+    "campaign": ('CampaignResult', 'Uncertainty', 'run_campaign',),
+    "linear": ('LinearizedVerdict', 'RegionComparison', 'linearized_verdict', 'region_comparison',),
+    "polytopic": ('PolytopicCertificate', 'max_decay_rate', 'polytopic_certificate',),
+    "attraction": ('RegionOfAttraction', 'region_of_attraction',),
+    "sampled": ('SampledVerdict', 'SamplePeriodConstraint', 'max_sample_period', 'sampled_verdict',),
+    "job": ('JobResult', 'run_job',),
+    "report": ('write_reports',),
+}
+_WHERE = {name: module for module, names in _LAZY.items() for name in names}
 
 __all__ = [
     "__version__",
@@ -137,17 +146,15 @@ __all__ = [
     "EquationCheck",
 ]
 
-#: Names re-exported lazily from :mod:`lyapforce.symbolic`.
-_SYMBOLIC_NAMES = ("derive", "numeric_forms", "Derivation", "EquationCheck")
+
+def __getattr__(name: str) -> Any:  # PEP 562
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'lyapforce' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
 
 
-def __getattr__(name: str):  # PEP 562: load lyapforce.symbolic (and sympy) on first use
-    if name in _SYMBOLIC_NAMES:
-        from . import symbolic
-
-        return getattr(symbolic, name)
-    if name == "write_reports":
-        from .report import write_reports
-
-        return write_reports
-    raise AttributeError(f"module 'lyapforce' has no attribute {name!r}")
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_WHERE))
