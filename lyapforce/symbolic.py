@@ -841,6 +841,14 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
         conds[eq] = rel
         checks[eq] = ConditionCheck(eq, rel, pr, bool(same), origin[eq], (_homogeneous(rel), _homogeneous(pr)))
         agrees[eq] = bool(same)
+    # (41) implies (43): with k_D > rho lambda_M (from (41)), the identity
+    # 4 (k_D - rho lambda_M) slack43 = 4 k_P slack41|_{Phi=0} + rho (k_D - 2 rho lambda_M)^2
+    # makes slack43 > 0 whenever slack41 > 0 (slack41 only grows as Phi decreases).
+    slack41_phi0 = sp.expand(4 * _kp * (l41 - r41).subs(S.phi, 0))
+    prove("41_implies_43", ("41", "43"),
+          "(41) implies (43): 4 (k_D - rho lambda_M)(k_P - rho^2 lambda_M) = 4 k_P slack41|_(Phi=0) "
+          "+ rho (k_D - 2 rho lambda_M)^2, so (43) is redundant given (41)",
+          4 * (_kd - _rho * S.lam_M) * (l43 - r43) - slack41_phi0 - _rho * (_kd - 2 * _rho * S.lam_M) ** 2)
     lower: dict[str, sp.Expr] = {}
     upper: dict[str, sp.Expr] = {}
     for eq, rel in conds.items():
@@ -912,7 +920,8 @@ def _equation_table(
     kIk = s(sp.factor(reduce_unit_normal((ns.n.T * obj["G"][0:3, 6])[0, 0], ns.n)))
     q_txt = s(Q.tolist())
     c43 = checks["43"]
-    # a witness that the printed (43) certifies an indefinite V when lambda_M < 1 kg
+    # a witness that the printed (43), on its own, admits an indefinite V when lambda_M < 1 kg
+    # (together with (41) it cannot: proof "41_implies_43")
     wit = {_lam_M: sp.Rational(1, 2), _rho: 1, _kp: sp.Rational(3, 10), _beta: sp.Rational(1, 2)}
     pr_slack = float((c43.printed.lhs - c43.printed.rhs).subs(wit))
     de_slack = float((c43.derived.lhs - c43.derived.rhs).subs(wit))
@@ -981,13 +990,15 @@ def _equation_table(
         for eq, agr, der, der_tex, note, asm in rows
     ]
     cond_notes = {
-        "41": "agrees: Schur complement of Q38 (Vdot <= 0); it implies Q38[0,0] > 0",
+        "41": "agrees: Schur complement of Q38 (Vdot <= 0); it implies Q38[0,0] > 0 and also (43)",
         "42": "agrees: it is the positivity of block 2 of (40) (V > 0), not a Vdot condition; (38) needs only rho k'_F >= k_I",
         "43": (
             "DIFFERS: prints rho^2 lambda_M^2, dimensionally inconsistent (N/m vs kg^2/s^2); the derivation gives "
-            f"rho^2 lambda_M (block 1 of (40)). For lambda_M < 1 kg the print is weaker and certifies an indefinite V: "
-            f"lambda_M = 0.5 kg, rho = 1/s, k_P = 0.3 N/m passes the print (slack {pr_slack:.3g}) but not the derivation "
-            f"(slack {de_slack:.3g}); P40_xe then has eigenvalue {min_eig:.3g} < 0"
+            f"rho^2 lambda_M (block 1 of (40)). On its own the print is weaker for lambda_M < 1 kg "
+            f"(lambda_M = 0.5 kg, rho = 1/s, k_P = 0.3 N/m passes it, slack {pr_slack:.3g}, not the derivation, "
+            f"slack {de_slack:.3g}; P40_xe then has eigenvalue {min_eig:.3g} < 0), but (41) implies the derived (43) "
+            + ("(proven), so the misprint never admits unsafe gains; for lambda_M > 1 kg it needlessly shrinks the window"
+               if ok("41_implies_43") else "(NOT proven: see the proofs)")
         ),
     }
     for eq in ("41", "42", "43"):

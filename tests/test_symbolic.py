@@ -218,8 +218,8 @@ def test_numeric_form_keywords():
     assert nf.blocks["P40_s"](rho=1.0, kf=1.0, ki=1.0).shape == (2, 2)
 
 
-def test_printed_43_certifies_an_indefinite_lyapunov_function():
-    """lambda_M = 0.5 kg, rho = 1/s, k_P = 0.3 N/m: the print's (43) holds, V is not positive definite."""
+def test_printed_43_alone_admits_an_indefinite_lyapunov_function():
+    """lambda_M = 0.5 kg, rho = 1/s, k_P = 0.3 N/m: the printed (43) alone holds, V is not positive definite."""
     lam, rho, kp = 0.5, 1.0, 0.3
     assert kp > rho**2 * lam**2  # printed (43)
     assert not numeric_forms().conditions["43"](kp=kp, rho=rho, lambda_max=lam)
@@ -428,3 +428,32 @@ def _ns():
     ns.K, ns.Kminus = k * n * n.T, n * n.T / k
     ns.x_d, ns.x0, ns.f_dn = s["x_d"], s["x0"], s["f_dn"]
     return ns
+
+
+def test_41_implies_43_is_proven_and_holds_numerically(rng):
+    """Derived (43) is redundant given (41): checked symbolically and at random points."""
+    d = derive()
+    assert any(p.name == "41_implies_43" and p.holds for p in d.proofs)
+    nf = numeric_forms()
+    n = 200_000
+    pts = dict(
+        kp=10 ** rng.uniform(-2, 5, n), kd=10 ** rng.uniform(-2, 4, n), rho=10 ** rng.uniform(-3, 2, n),
+        lambda_max=10 ** rng.uniform(-2, 2, n), phi=10 ** rng.uniform(-3, 2, n) * rng.integers(0, 2, n),
+    )
+    holds41 = nf.conditions["41"](**pts)
+    assert holds41.sum() > 1000  # the sample reaches the region where (41) holds
+    assert np.all(nf.conditions["43"](**pts)[holds41])
+
+
+def test_printed_43_never_widens_the_paper_set_but_can_shrink_it(rng):
+    """With (41), the misprinted (43) admits nothing unsafe; for lambda_M > 1 kg it rejects safe gains."""
+    nf = numeric_forms()
+    n = 200_000
+    kp, kd = 10 ** rng.uniform(-1, 4, n), 10 ** rng.uniform(-1, 3, n)
+    rho, lam = 10 ** rng.uniform(-2, 1, n), 10 ** rng.uniform(-1, 1.5, n)
+    pts = dict(kp=kp, kd=kd, rho=rho, lambda_max=lam, phi=0.0)
+    printed_set = nf.conditions["41"](**pts) & (kp > rho**2 * lam**2)
+    derived_set = nf.conditions["41"](**pts) & nf.conditions["43"](**pts)
+    assert not np.any(printed_set & ~derived_set)
+    lost = derived_set & ~printed_set
+    assert lost.any() and np.all(lam[lost] > 1.0)
