@@ -25,7 +25,7 @@ from . import tolerances as tol
 from ._progress import progress_bar
 from .errors import LyapforceError, SimulationError, SpecError
 from .simulate import CONTROLLERS, SCENARIOS, SimulationMetrics, simulate, tangent_basis
-from .spec import Environment, Gains, Problem
+from .spec import Environment, Gains, Problem, SimulationSpec
 
 __all__ = [
     "Uncertainty",
@@ -501,6 +501,12 @@ def run_campaign(
         raise SpecError("workers", f"must be >= 0, got {workers!r}.")
     if problem.robot is None:
         raise SpecError("robot", "a campaign needs a [robot] table (e.g. name = \"ur5\").")
+    # Validate the run settings once, here, before any cluster starts: a bad duration or
+    # period would otherwise fail every run on the workers and report 0 % success.
+    SimulationSpec(
+        duration=problem.simulation.duration if duration is None else duration,
+        sample_period=problem.simulation.sample_period if sample_period is None else sample_period,
+    )
     samples = sample_campaign(problem, runs, uncertainty=uncertainty, seed=seed)
     kwargs = dict(rho=rho, scenario=scenario, controller=controller, duration=duration,
                   sample_period=sample_period)

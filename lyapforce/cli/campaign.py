@@ -12,7 +12,7 @@ from typing import Annotated, Any
 import typer
 
 from ..spec import to_dict
-from ._common import emit_json, guarded, load_problem_arg
+from ._common import emit_json, guarded, load_problem_arg, output_path
 from .simulate import GAIN_FLAG_HELP, resolve_gains
 
 __all__ = ["register", "print_campaign"]
@@ -96,6 +96,7 @@ def register(app: typer.Typer) -> None:
         """Run many simulations over sampled stiffness, plane tilt, payload and start."""
         from ..campaign import run_campaign
 
+        output_path(plot, "--plot", (".png", ".svg"))
         prob = load_problem_arg(problem)
         show = False if quiet else None
         choice = resolve_gains(prob, {"kp": kp, "kd": kd, "kf": kf, "ki": ki}, show_progress=show)

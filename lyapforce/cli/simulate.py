@@ -14,7 +14,7 @@ from typing import Annotated, Any
 import typer
 
 from ..spec import Gains, Problem
-from ._common import emit_json, guarded, load_problem_arg
+from ._common import emit_json, guarded, load_problem_arg, output_path
 
 __all__ = ["register", "resolve_gains", "GAIN_FLAG_HELP"]
 
@@ -150,6 +150,7 @@ def register(app: typer.Typer) -> None:
         """Simulate the arm in contact under the designed (or given) gains."""
         from ..simulate import SensorModel, simulate
 
+        output_path(plot, "--plot", (".png", ".svg"))
         prob = load_problem_arg(problem)
         choice = resolve_gains(prob, {"kp": kp, "kd": kd, "kf": kf, "ki": ki},
                                show_progress=False if quiet else None)

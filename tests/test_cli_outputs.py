@@ -1,0 +1,37 @@
+"""Output files and run settings named on the command line are checked before any work starts."""
+
+from __future__ import annotations
+
+import pytest
+from typer.testing import CliRunner
+
+from lyapforce.cli import app
+
+runner = CliRunner()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["simulate", "--plot", "/nonexistent_dir/x.png", "--duration", "0.1", "-q"], "does not exist"),
+        (["simulate", "--plot", "figure.pdf", "--duration", "0.1", "-q"], ".png or .svg"),
+        (["campaign", "--runs", "2", "--plot", "/nonexistent_dir/c.svg", "-q"], "does not exist"),
+        (["campaign", "--runs", "2", "--duration", "nan", "-q"], "simulation.duration"),
+        (["campaign", "--runs", "2", "--duration", "-1", "-q"], "simulation.duration"),
+    ],
+    ids=["plot-missing-folder", "plot-bad-suffix", "campaign-plot-missing-folder", "campaign-nan-duration",
+         "campaign-negative-duration"],
+)
+def test_bad_outputs_and_settings_exit_2_without_traceback(args, message):
+    result = runner.invoke(app, args)
+    assert result.exit_code == 2, result.output
+    assert message in result.output
+    assert "Traceback" not in result.output
+
+
+def test_unwritable_file_is_a_message_not_a_traceback(tmp_path):
+    target = tmp_path / "looks-like-a-file.png"
+    target.mkdir()
+    result = runner.invoke(app, ["simulate", "--plot", str(target), "--duration", "0.1", "-q"])
+    assert result.exit_code == 2
+    assert "is a folder" in result.output
