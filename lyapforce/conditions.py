@@ -19,8 +19,15 @@ matrices of (40) at the worst-case inertia, the −V̇ bound matrix of (38) and 
 coefficient, with eigenvalues computed by :func:`numpy.linalg.eigvalsh` — passes
 :func:`verify_certificate`. That check and nothing else decides "certified"; the window is
 reported alongside. :func:`check_many` applies the same criterion to arrays of gain sets
-with the closed-form eigenvalues of the 2×2 blocks (the 6×6 matrices are Kronecker products
-``M ⊗ I₃``, whose eigenvalues are those of ``M``, each three times).
+with the closed-form eigenvalues of the Jacobi-scaled 2×2 blocks (the 6×6 matrices are
+Kronecker products ``M ⊗ I₃``, whose eigenvalues are those of ``M``, each three times, and
+whose Jacobi scaling is that of ``M`` ⊗ I₃).
+
+Positive definiteness is tested on ``D^-1/2 M D^-1/2`` (``D = diag(M)``), which is unit-free:
+see :func:`verify_certificate`. Consequently, "the ρ window is non-empty" and "certified"
+agree except when the window is extremely narrow: at the rule's ρ the scaled smallest
+eigenvalues are about half the relative slacks, so a window with ``ρ_upper/ρ_lower − 1`` above
+~1e-8 is certified (tested with a margin of 1e-6).
 
 Units: k_P N/m, k_D N·s/m, k_F 1, k_I 1/s, ρ 1/s, λ and Φ kg, k N/m.
 """
@@ -29,7 +36,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any
 
@@ -54,6 +61,7 @@ __all__ = [
     "verify_certificate",
     "certificate_failures",
     "build_certificate",
+    "jacobi_scaled",
     "linearized_decay_rate",
     "certified_region_grid",
     "stiffness_pair",
@@ -174,14 +182,55 @@ def _eig2(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.n
     return small, big
 
 
-def _eig2m(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_eig2` of ``M[..., 2, 2]`` (upper triangle used; the blocks are symmetric)."""
-    return _eig2(M[..., 0, 0], M[..., 0, 1], M[..., 1, 1])
+def _jacobi_min2(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """λ_min of the Jacobi-scaled 2×2 ``D^-1/2 [[a, b], [b, c]] D^-1/2``, ``D = diag(a, c)``.
+
+    That matrix is ``[[1, t], [t, 1]]`` with ``t = b/√(ac)``, so ``λ_min = 1 − |t|``
+    (unit-free). Where a diagonal entry is not positive the matrix is not positive definite
+    and ``-inf`` is returned. ``√a·√c`` instead of ``√(ac)`` avoids overflow.
+    """
+    a, b, c = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float), np.asarray(c, float))
+    pos = (a > 0) & (c > 0)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t = np.abs(b) / (np.sqrt(np.where(pos, a, 1.0)) * np.sqrt(np.where(pos, c, 1.0)))
+    out = np.where(pos, 1.0 - t, -np.inf)
+    return np.where(np.isnan(out), -np.inf, out)
 
 
-def _passes(lmin: np.ndarray, lmax: np.ndarray, rtol: float) -> np.ndarray:
-    """The certificate's test: ``λ_min > 0`` and ``λ_min >= rtol · max |λ|``."""
-    return (lmin > 0) & (lmin >= rtol * np.maximum(np.abs(lmax), np.abs(lmin)))
+def _jacobi_min2m(M: np.ndarray) -> np.ndarray:
+    """:func:`_jacobi_min2` of ``M[..., 2, 2]`` (upper triangle used)."""
+    return _jacobi_min2(M[..., 0, 0], M[..., 0, 1], M[..., 1, 1])
+
+
+def _passes(scaled_min: np.ndarray, rtol: float) -> np.ndarray:
+    """The certificate's test on the Jacobi-scaled matrix: ``λ_min(D^-1/2 M D^-1/2) >= rtol``."""
+    return scaled_min >= rtol
+
+
+def jacobi_scaled(M: np.ndarray) -> np.ndarray | None:
+    """``D^-1/2 M D^-1/2`` with ``D = diag(M)``, or ``None`` when a diagonal entry is not > 0.
+
+    A congruence, so it has the same inertia (positive definiteness) as ``M``; its diagonal is
+    all ones, so its eigenvalues are unit-free and lie in ``[0, n]`` when ``M ⪰ 0``. This is
+    the (near-optimal, van der Sluis) diagonal equilibration: the eigenvalue test on it does
+    not depend on the units of the entries.
+
+    Parameters
+    ----------
+    M : (n, n) ndarray
+        A symmetric matrix.
+
+    Returns
+    -------
+    (n, n) ndarray or None
+    """
+    M = np.asarray(M, dtype=float)
+    d = np.diag(M)
+    if not np.all(d > 0):
+        return None
+    s = 1.0 / np.sqrt(d)
+    N = (s[:, None] * M) * s[None, :]
+    return 0.5 * (N + N.T)
 
 
 # --------------------------------------------------------------------------- core (vectorised)
@@ -235,12 +284,13 @@ def _core(
     q_min, q_max = _eig2(q11, q12, q22)
     # D⁻¹ Q D⁻¹ with D = diag(1, ρ): the (38) form in the coordinates (ẋ, ρe), both m/s.
     qs_min, _ = _eig2(q11, q12 / r, q22 / (r * r))
-    pM_min, pM_max = _eig2m(nf.blocks["P40_xe"](rho=r, kp=kp, beta=lM))
-    ps_min, ps_max = _eig2m(nf.blocks["P40_s"](rho=r, kf=kf, ki=ki))
-    ok = _passes(q_min, q_max, rtol) & _passes(pM_min, pM_max, rtol) & _passes(ps_min, ps_max, rtol)
+    # The verdict: Jacobi-scaled eigenvalues (unit-free), as in certificate_failures.
+    ok = _passes(_jacobi_min2(q11, q12, q22), rtol)
+    ok &= _passes(_jacobi_min2m(nf.blocks["P40_xe"](rho=r, kp=kp, beta=lM)), rtol)
+    ok &= _passes(_jacobi_min2m(nf.blocks["P40_s"](rho=r, kf=kf, ki=ki)), rtol)
     if lm is not None:
-        pl_min, pl_max = _eig2m(nf.blocks["P40_xe"](rho=r, kp=kp, beta=lm))
-        ok &= _passes(pl_min, pl_max, rtol)
+        # redundant given the λ_M block (see Certificate); evaluated so that both agree
+        ok &= _passes(_jacobi_min2m(nf.blocks["P40_xe"](rho=r, kp=kp, beta=lm)), rtol)
     # ṡ_n² coefficient per unit stiffness, k (ρ k'_F − k_I) / k.
     sdot = full(_sdot_coefficient_fn()(rho=r, kf=kf, ki=ki, k=1.0))
     ok &= sdot > 0
@@ -334,18 +384,31 @@ class Certificate:
         "per unit stiffness" (positive definiteness does not depend on k > 0).
     matrices : dict of str to ndarray
         ``"P40_xe(lambda_max)"`` and, when λ_m is known, ``"P40_xe(lambda_min)"``: the 6×6
-        ``[[βI, −ρβI], [−ρβI, k_P I]]`` of (40) at β = λ_M and β = λ_m (its smallest
-        eigenvalue is concave in β, so the two ends cover every B with eigenvalues in
-        [λ_m, λ_M]; without λ_m, β ∈ (0, λ_M] is covered by the Schur complement
-        ``k_P − ρ²β >= k_P − ρ²λ_M``). ``"k*P40_s(k=...)"``: the 2×2 s-block of (40) times k,
+        ``[[βI, −ρβI], [−ρβI, k_P I]]`` of (40) at β = λ_M and β = λ_m (β ∈ (0, λ_M] is
+        covered by the λ_M block alone, through the Schur complement
+        ``k_P − ρ²β >= k_P − ρ²λ_M``; see Notes). ``"k*P40_s(k=...)"``: the 2×2 s-block of (40) times k,
         for each k. ``"Q38 (x) I3"``: the 6×6 −V̇ bound matrix of (38) at λ_M and Φ.
     sdot_coefficient : dict of str to float
         ``k (ρ k'_F − k_I)``, the ṡ_n² coefficient of (36)/(38), for each k (N/(m·s)).
     eigenvalues : dict of str to ndarray
-        ``numpy.linalg.eigvalsh`` of each matrix, ascending.
+        ``numpy.linalg.eigvalsh`` of each matrix, ascending (in the matrices' own units).
     rtol : float
-        Relative threshold: a matrix passes when ``λ_min > 0`` and
-        ``λ_min >= rtol · max|λ|`` (:data:`lyapforce.tolerances.CERTIFICATE_EIG_RTOL`).
+        Threshold of the verdict: a matrix M passes when ``diag(M) > 0`` and the smallest
+        eigenvalue of the Jacobi-scaled ``D^-1/2 M D^-1/2`` (``D = diag(M)``, unit diagonal,
+        eigenvalues in [0, n] when M ⪰ 0) is ``>= rtol``
+        (:data:`lyapforce.tolerances.CERTIFICATE_EIG_RTOL`; see :func:`verify_certificate`).
+    scaled_eigenvalues : dict of str to ndarray
+        ``numpy.linalg.eigvalsh`` of each Jacobi-scaled matrix, ascending (unit-free; empty
+        array when a diagonal entry is not positive). These decide the verdict.
+
+    Notes
+    -----
+    The block ``P40_xe(lambda_min)`` is **redundant** for positive definiteness: the Schur
+    complement ``k_P − ρ²β`` of ``[[β, −ρβ], [−ρβ, k_P]]`` shrinks as β grows, so the λ_M
+    block covers every β ∈ (0, λ_M]. It is kept because λ_m gives V's lower bound (its
+    eigenvalues are reported). Under the Jacobi-scaled test the two cannot disagree: the
+    scaled block is ``[[1, −ρ√(β/k_P)], [·, 1]]`` with smallest eigenvalue ``1 − ρ√(β/k_P)``,
+    larger at β = λ_m than at β = λ_M.
     """
 
     rho: float
@@ -354,6 +417,7 @@ class Certificate:
     sdot_coefficient: dict[str, float]
     eigenvalues: dict[str, np.ndarray]
     rtol: float = CERTIFICATE_EIG_RTOL
+    scaled_eigenvalues: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, eq=False)
@@ -404,7 +468,7 @@ class CheckArrays:
     ----------
     certified : ndarray of bool
         The certificate criterion of :func:`verify_certificate`, applied to the closed-form
-        eigenvalues of the 2×2 blocks.
+        eigenvalues of the Jacobi-scaled 2×2 blocks.
     window_nonempty : ndarray of bool
         ``rho_lower < rho_upper``.
     rho_lower, rho_upper : ndarray
@@ -480,7 +544,13 @@ def build_certificate(
     )
     mats["Q38 (x) I3"] = np.kron(Q, I3)
     eigs = {name: np.linalg.eigvalsh(M) for name, M in mats.items()}
-    return Certificate(rho=rho, stiffness=ks, matrices=mats, sdot_coefficient=sdot, eigenvalues=eigs)
+    scaled = {}
+    for name, M in mats.items():
+        N = jacobi_scaled(M)
+        scaled[name] = np.linalg.eigvalsh(N) if N is not None else np.empty(0)
+    return Certificate(
+        rho=rho, stiffness=ks, matrices=mats, sdot_coefficient=sdot, eigenvalues=eigs, scaled_eigenvalues=scaled
+    )
 
 
 def certificate_failures(cert: Certificate) -> list[str]:
@@ -508,12 +578,16 @@ def certificate_failures(cert: Certificate) -> list[str]:
         if not np.allclose(M, M.T, rtol=0.0, atol=cert.rtol * max(1.0, float(np.abs(M).max()))):
             out.append(f"{name} is not symmetric")
             continue
-        ev = np.linalg.eigvalsh(M)
-        lmin, amax = float(ev[0]), float(np.abs(ev).max())
-        if not (lmin > 0 and lmin >= cert.rtol * amax):
+        N = jacobi_scaled(M)
+        if N is None:
+            dmin = float(np.diag(M).min())
+            out.append(f"{name} is not positive definite: a diagonal entry is {dmin:.4g} <= 0")
+            continue
+        smin = float(np.linalg.eigvalsh(N)[0])
+        if not smin >= cert.rtol:
             out.append(
-                f"{name} is not positive definite with margin: λ_min = {lmin:.4g}, "
-                f"max|λ| = {amax:.4g} (needs λ_min >= {cert.rtol:g}·max|λ|)"
+                f"{name} is not positive definite with margin: λ_min(D^-1/2 M D^-1/2) = "
+                f"{smin:.4g}, D = diag(M) (needs >= {cert.rtol:g})"
             )
     for name, c in cert.sdot_coefficient.items():
         if not (math.isfinite(c) and c > 0):
@@ -524,11 +598,19 @@ def certificate_failures(cert: Certificate) -> list[str]:
 def verify_certificate(cert: Certificate) -> bool:
     """Whether every certificate matrix is positive definite, re-checked in numpy.
 
-    A matrix passes when ``λ_min > 0`` and ``λ_min >= cert.rtol · max|λ|``
-    (``numpy.linalg.eigvalsh`` recomputed from the stored matrices); the ṡ_n² coefficient
-    must be > 0. Then V of (29)–(30) is positive definite for every B with eigenvalues in
-    [λ_m, λ_M] and ``V̇ <= −zᵀ (Q38 ⊗ I₃ ⊕ c) z < 0`` by (38) for every B, C allowed by (28)
-    and (37).
+    A matrix M passes when its diagonal is positive and the Jacobi-scaled matrix
+    ``D^-1/2 M D^-1/2`` (``D = diag(M)``; see :func:`jacobi_scaled`) has smallest eigenvalue
+    ``>= cert.rtol`` (``numpy.linalg.eigvalsh``, recomputed from the stored matrices); the
+    ṡ_n² coefficient must be > 0. The scaling is a congruence, so it does not change positive
+    definiteness, and its eigenvalues are unit-free: the verdict does not depend on the units
+    of the gains and bounds, nor on how much the entries of a block differ in size (a plain
+    ``λ_min >= rtol·max|λ|`` test would reject, e.g., ``[[λ_m, ·], [·, k_P]]`` with
+    ``k_P/λ_m > 1/rtol`` although it is comfortably positive definite).
+
+    Then V of (29)–(30) is positive definite for every B with eigenvalues in (0, λ_M] and
+    ``V̇ <= −(ẋ, e)ᵀ (Q38 ⊗ I₃) (ẋ, e) − c (nᵀe)² <= 0`` by (38) for every B, C allowed by
+    (28) and (37): negative *semi*-definite in z = (ẋ, e, s_n), since V̇ does not depend on
+    s_n (convergence of s_n follows by LaSalle's invariance principle, as in the paper).
 
     Parameters
     ----------

@@ -117,3 +117,9 @@ SYNTHESIS_SOLVER_GAP_TOL = 1e-7
 #: ``lyapforce.attraction`` searches ρ in the open window of (41)-(43) shrunk at each end
 #: by this fraction of its width (the conditions are strict).
 ATTRACTION_RHO_EDGE = 1e-3
+
+# --- conditions (certificate verdict) -----------------------------------------------------
+# Note: lyapforce.conditions applies CERTIFICATE_EIG_RTOL to the Jacobi-scaled matrix
+# D^-1/2 M D^-1/2 (D = diag(M); unit-free, eigenvalues in [0, n]): a block passes when that
+# matrix's smallest eigenvalue is >= CERTIFICATE_EIG_RTOL. The design margin
+# SYNTHESIS_LMI_MARGIN (M ⪰ ε Diag M, i.e. that eigenvalue >= ε) therefore implies it.

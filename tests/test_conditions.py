@@ -406,3 +406,81 @@ def test_bad_input_check():
 def test_certificate_rtol_is_the_shared_constant():
     cert = check(Gains(2000, 200, 1, 5), PlantBounds(lambda_max=6, phi=4)).certificate
     assert cert.rtol == CERTIFICATE_EIG_RTOL
+
+
+# --------------------------------------------------------------------------- scale invariance
+@pytest.mark.parametrize(
+    ("gains", "bounds"),
+    [
+        (Gains(5e7, 2000, 1, 5), PlantBounds(2.0, 1.0, lambda_min=0.05)),
+        (Gains(1e9, 1e6, 0, 500), PlantBounds(1e3, 1e3, lambda_min=1.0)),
+        (Gains(588766.6, 34.1586, 1.34419, 22.6109), PlantBounds(0.0509234, 0.022357, lambda_min=1.41473e-4)),
+    ],
+    ids=["kp5e7-lm0.05", "kp1e9-lm1", "random-lm1e-4"],
+)
+def test_more_plant_information_never_removes_the_certificate(gains, bounds):
+    """Adding λ_m (only narrows the set of inertias) keeps a certificate; the λ_m block is redundant.
+
+    Before the Jacobi-scaled test these were rejected: λ_min(P40_xe(λ_m)) ≈ λ_m < 1e-9 · k_P.
+    """
+    no_lm = PlantBounds(bounds.lambda_max, bounds.phi)
+    assert check(gains, no_lm).certified
+    r = check(gains, bounds)
+    assert r.certified, r.reason
+    assert bool(check_many(*gains.as_array(), lambda_max=bounds.lambda_max, phi=bounds.phi,
+                           lambda_min=bounds.lambda_min).certified)
+    # the scaled eigenvalues of the λ_m block are never below those of the λ_M block
+    se = r.certificate.scaled_eigenvalues
+    assert se["P40_xe(lambda_min)"][0] >= se["P40_xe(lambda_max)"][0] - 1e-15
+    # raw eigenvalues still reported, in their units (λ_m is V's lower bound)
+    assert r.certificate.eigenvalues["P40_xe(lambda_min)"][0] == pytest.approx(
+        np.linalg.eigvalsh(r.certificate.matrices["P40_xe(lambda_min)"])[0], rel=1e-12
+    )
+
+
+def test_verdict_is_invariant_under_a_change_of_time_unit():
+    """Seconds → milliseconds rescales k_P by 1e-6, k_D, k_I, ρ by 1e-3 (λ, Φ in kg unchanged).
+
+    The verdict must not depend on the unit (the scaled eigenvalues are unit-free).
+    """
+    g = Gains(5e7, 2000, 1, 5)
+    b = PlantBounds(2.0, 1.0, lambda_min=0.05)
+    r1 = check(g, b)
+    for s in (1e-3, 1e3):
+        gs = Gains(g.kp * s * s, g.kd * s, g.kf, g.ki * s)
+        r2 = check(gs, b, rho=r1.rho * s)
+        assert r2.certified == r1.certified
+        for name, ev in r1.certificate.scaled_eigenvalues.items():
+            np.testing.assert_allclose(r2.certificate.scaled_eigenvalues[name], ev, rtol=1e-9, atol=1e-12)
+
+
+#: The verdict and "the ρ window is non-empty" may disagree only when the window's relative
+#: width ρ_upper/ρ_lower − 1 is below this (the scaled eigenvalues at the rule's ρ are about a
+#: quarter of the width; the verdict needs >= CERTIFICATE_EIG_RTOL = 1e-9).
+WINDOW_EDGE_RTOL = 1e-6
+
+
+def test_window_nonempty_iff_certified_away_from_the_edges():
+    """Random gains and bounds over many decades, plus points placed just inside/outside the edge."""
+    rng = np.random.default_rng(1)
+    n = 20000
+    kp, kd, kf, ki = (10 ** rng.uniform(a, c, n) for a, c in [(0, 6), (-1, 4), (-2, 2), (-2, 3)])
+    lM = 10 ** rng.uniform(-2, 2, n)
+    phi = lM * 10 ** rng.uniform(-3, 1, n)
+    lm = lM * 10 ** rng.uniform(-3, 0, n)
+    # move k_I so that the window's relative width is ±10^u, u in [-12, 0]
+    lo, u41, u43 = ref_window(kp, kd, kf, ki, lM, phi)
+    up = np.minimum(u41, u43)
+    half = n // 2
+    width = 10 ** rng.uniform(-12, 0, n - half) * rng.choice([-1.0, 1.0], n - half)
+    ki = ki.copy()
+    ki[half:] = up[half:] / (1.0 + width) * (1.0 + kf[half:])
+    cm = check_many(kp, kd, kf, ki, lambda_max=lM, phi=phi, lambda_min=lm)
+    rel_width = cm.rho_upper / cm.rho_lower - 1.0
+    disagree = cm.window_nonempty != cm.certified
+    assert not np.any(disagree & (np.abs(rel_width) > WINDOW_EDGE_RTOL)), rel_width[disagree].max()
+    assert not np.any(cm.certified & ~cm.window_nonempty)
+    # and the scalar check agrees with check_many on a sample including the edge points
+    for i in rng.choice(n, 40, replace=False):
+        r = check(Gains(kp[i], kd[i], kf[i], ki[i]), PlantBounds(lM[i], phi[i], lm[i]))
+        assert r.certified == bool(cm.certified[i]), (i, r.reason)

@@ -15,6 +15,7 @@ from lyapforce import (
     GainLimits,
     Gains,
     InfeasibleError,
+    PlantBounds,
     Range,
     SolverInaccurateWarning,
     SpecError,
@@ -294,3 +295,29 @@ def test_solver_scs_agrees_with_clarabel(tuned, point_mass):
     assert r.certified
     assert r.force_rate_max == pytest.approx(tuned.force_rate_max, rel=1e-2)
     assert math.isfinite(r.stats.solver_time)
+
+
+# --------------------------------------------------------------------------- extreme but valid inputs
+def _lim(kp, kd, kf, ki):
+    return GainLimits(kp=Range(*kp, "limits.kp"), kd=Range(*kd, "limits.kd"),
+                      kf=Range(*kf, "limits.kf"), ki=Range(*ki, "limits.ki"))
+
+
+def test_tune_extreme_scales_passes_the_certificate():
+    """k_P up to 1e9 N/m with λ_m = 1 kg: the ε margin (M ⪰ ε Diag M) implies the numpy test.
+
+    Before the Jacobi-scaled test, tune raised CertificateError (λ_min(P40_xe(λ_m)) ≈ 1 < 1e-9·k_P).
+    """
+    b = PlantBounds(1e3, 1e3, 1)
+    lim = _lim((1e6, 1e9), (1e3, 1e6), (0, 100), (1, 1e3))
+    r = syn.tune(b, lim, stiffness=(1e5, 1e7), design=DesignSpec(1.0))
+    assert r.certified and r.check.certified and lim.contains(r.gains)
+    for ev in r.check.certificate.scaled_eigenvalues.values():
+        assert ev[0] >= SYNTHESIS_LMI_MARGIN * (1 - 1e-3)  # the design margin, to the solver's accuracy
+
+
+def test_repair_for_a_huge_robustness_passes_the_certificate():
+    """γ = 1e6 makes ρ tiny (≈ 8e-5 1/s) and the blocks badly scaled: still certified, both checks."""
+    r = syn.repair(Gains(2000, 20, 1, 5), PlantBounds(6, 4), robustness=1e6)
+    assert r.certified and r.check.certified
+    assert check(r.gains, syn._scaled(PlantBounds(6, 4), 1e6), rho=r.rho).certified

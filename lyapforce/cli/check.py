@@ -68,10 +68,14 @@ def render_check(res: CheckResult) -> str:
         f"scaled dissipation μ_s = λ_min(D⁻¹Q38D⁻¹), D = diag(1, ρ): {_g(m.dissipation_scaled)} N·s/m",
         f"robustness γ* (λ_M and Φ may both grow by this factor): {_g(m.robustness)}",
         "",
-        f"certificate (numpy eigvalsh, rtol {res.certificate.rtol:g}):",
+        f"certificate (numpy eigvalsh; passes when λ_min(D^-1/2 M D^-1/2) >= {res.certificate.rtol:g}, "
+        "D = diag(M)):",
     ]
+    scaled = res.certificate.scaled_eigenvalues
     for name, ev in res.certificate.eigenvalues.items():
-        lines.append(f"  {name:<22} λ_min = {ev[0]:.6g}, λ_max = {ev[-1]:.6g}")
+        se = scaled.get(name)
+        tail = f", scaled λ_min = {se[0]:.6g}" if se is not None and len(se) else ", diagonal not > 0"
+        lines.append(f"  {name:<22} λ_min = {ev[0]:.6g}, λ_max = {ev[-1]:.6g}{tail}")
     for name, c in res.certificate.sdot_coefficient.items():
         lines.append(f"  ṡ_n² coefficient at {name}: {c:.6g}")
     if res.reason:
