@@ -1093,15 +1093,24 @@ def repair(
     if not _ok(status):
         raise SolverError(f"{solver} failed at the chosen ρ = {rho_best:g} 1/s (status {status}).")
     inaccurate = status.endswith("inaccurate")
-    g1 = _gains_from(m.gains_value(), limits)
-    # gains the solver moved by less than SYNTHESIS_ACTIVE_LIMIT_RTOL keep their given value
-    # (the certificate below is computed on the gains actually returned)
-    keep = np.abs(relative_changes(g0, g1)) <= SYNTHESIS_ACTIVE_LIMIT_RTOL
+    g_solver = _gains_from(m.gains_value(), limits)
+    # A gain the solver moved by less than SYNTHESIS_ACTIVE_LIMIT_RTOL keeps its given value,
+    # but only when that value lies within its limits (a given gain outside them must move
+    # inside), and only if the gains so reset still pass the certificate; otherwise the
+    # solver's (clipped) gains are returned. The certificate is computed on the gains returned.
+    inside = np.array([getattr(limits, n).contains(getattr(g0, n)) for n in GAIN_NAMES])
+    keep = (np.abs(relative_changes(g0, g_solver)) <= SYNTHESIS_ACTIVE_LIMIT_RTOL) & inside
+    candidates = [g_solver]
     if keep.any():
-        g1 = Gains(*np.where(keep, g0.as_array(), g1.as_array()))
-    res = check(g1, bounds, rho=rho_best, stiffness=kpair)
-    rob = check(g1, _scaled(bounds, gam), rho=rho_best, stiffness=kpair) if gam > 1 else res
-    if not (res.certified and rob.certified):
+        candidates.insert(0, Gains(*np.where(keep, g0.as_array(), g_solver.as_array())))
+    for g1 in candidates:
+        if not limits.contains(g1):  # cannot happen (clipped, reset only inside): guard anyway
+            raise CertificateError(f"the repaired gains {g1} lie outside the limits; this is a bug.")
+        res = check(g1, bounds, rho=rho_best, stiffness=kpair)
+        rob = check(g1, _scaled(bounds, gam), rho=rho_best, stiffness=kpair) if gam > 1 else res
+        if res.certified and rob.certified:
+            break
+    else:
         bad = res if not res.certified else rob
         raise CertificateError(f"the repaired gains {g1} fail the numpy certificate at ρ = {rho_best:.6g} 1/s: {bad.reason}")
     if inaccurate:

@@ -321,3 +321,28 @@ def test_repair_for_a_huge_robustness_passes_the_certificate():
     r = syn.repair(Gains(2000, 20, 1, 5), PlantBounds(6, 4), robustness=1e6)
     assert r.certified and r.check.certified
     assert check(r.gains, syn._scaled(PlantBounds(6, 4), 1e6), rho=r.rho).certified
+
+
+# --------------------------------------------------------------------------- repair: limits and ρ
+LIM_A = _lim((100, 5000), (10, 500), (0, 5), (0.5, 50))
+
+
+@pytest.mark.parametrize(
+    "gains",
+    [
+        Gains(5000 * (1 + 5e-6), 30, 0, 5),  # k_P a hair above its max, not certified
+        Gains(5000 * (1 + 5e-6), 300, 1, 5),  # certified, but k_P a hair above its max
+        Gains(5000, 10 * (1 - 1e-6), 0, 40),  # k_D a hair below its min
+    ],
+    ids=["kp-above-max", "certified-outside", "kd-below-min"],
+)
+def test_repair_returns_gains_within_the_limits_that_pass_the_certificate(gains):
+    """A gain moved by < SYNTHESIS_ACTIVE_LIMIT_RTOL is reset to its given value only when that
+    value is inside its limits: the result must lie within the limits (exactly, no tolerance)
+    and pass both checks at the returned ρ."""
+    b = PlantBounds(6, 4, 1)
+    assert not LIM_A.contains(gains)
+    r = syn.repair(gains, b, LIM_A, stiffness=(5e3, 5e4))
+    assert LIM_A.contains(r.gains), r.gains
+    assert r.certified and check(r.gains, b, rho=r.rho, stiffness=(5e3, 5e4)).certified
+    assert r.distance > 0 and "already certified" not in r.note
