@@ -1031,18 +1031,21 @@ def repair(
     kpair = stiffness_pair(stiffness)
     cnt = _Counter(solver=solver, options=_solver_options(solver, solver_options))
     before = check(g0, bounds, stiffness=kpair)
+    # The γ-scaled window lies inside the nominal one ((41), (43) tighten as λ_M, Φ grow; (42)
+    # does not involve them), so the ρ of the robust check certifies the nominal bounds too.
     robust_before = check(g0, _scaled(bounds, gam), stiffness=kpair) if gam > 1 else before
-    if before.certified and robust_before.certified and limits.contains(g0):
+    nominal_at = check(g0, bounds, rho=robust_before.rho, stiffness=kpair) if gam > 1 else before
+    if before.certified and robust_before.certified and nominal_at.certified and limits.contains(g0):
         changes = tuple(GainChange(n, getattr(g0, n), getattr(g0, n), 0.0, False) for n in GAIN_NAMES)
         return RepairResult(
             certified=True,
             original=g0,
             gains=g0,
-            rho=before.rho,
+            rho=nominal_at.rho,
             distance=0.0,
             norm=norm,
             changes=changes,
-            check=before,
+            check=nominal_at,
             original_check=before,
             robustness_required=gam,
             stats=_stats(cnt, t0),

@@ -346,3 +346,12 @@ def test_repair_returns_gains_within_the_limits_that_pass_the_certificate(gains)
     assert LIM_A.contains(r.gains), r.gains
     assert r.certified and check(r.gains, b, rho=r.rho, stiffness=(5e3, 5e4)).certified
     assert r.distance > 0 and "already certified" not in r.note
+
+
+def test_repair_already_certified_returns_a_rho_that_certifies_the_robustness():
+    """The already-certified path must return a ρ passing the nominal and the γ-scaled check."""
+    b, g, gam = PlantBounds(6, 4), Gains(2000, 200, 1, 5), 9.0
+    r = syn.repair(g, b, robustness=gam)
+    assert "already certified" in r.note and r.gains == g
+    assert check(g, syn._scaled(b, gam), rho=r.rho).certified
+    assert check(g, b, rho=r.rho).certified and r.check.certified and r.check.rho == r.rho
