@@ -363,6 +363,7 @@ def cli_reports(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, P
     text = re.sub(r'^description = ".*"$', "description = '</p><img src=x onerror=alert(2)>'", text, count=1, flags=re.MULTILINE)
     problem = tmp / "hostile.toml"
     problem.write_text(text, encoding="utf-8")
+    (tmp / "out").mkdir()
     html, pdf = tmp / "out" / "r.html", tmp / "out" / "r.pdf"
     result = CliRunner().invoke(
         app, ["report", str(problem), "--html", str(html), "--pdf", str(pdf), "--quick", "--quiet"]
@@ -395,8 +396,10 @@ def test_cli_report_end_to_end(cli_reports: tuple[Path, Path, Path]):
     [
         (["report"], "give --html FILE and/or --pdf FILE"),
         (["report", "no/such/file.toml", "--html", "x.html"], "not found"),
+        (["report", "--html", "report.txt"], "ending in .html or .htm"),
+        (["report", "--pdf", "no/such/folder/r.pdf"], "does not exist"),
     ],
-    ids=["no-output", "missing-problem"],
+    ids=["no-output", "missing-problem", "bad-suffix", "missing-folder"],
 )
 def test_cli_report_errors(args: list[str], message: str):
     from typer.testing import CliRunner

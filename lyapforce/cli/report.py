@@ -11,7 +11,7 @@ from typing import Annotated
 
 import typer
 
-from ._common import fail, guarded, load_problem_arg
+from ._common import fail, guarded, load_problem_arg, output_path
 
 __all__ = ["register", "report_command"]
 
@@ -66,6 +66,9 @@ def register(app: typer.Typer) -> None:
         """Run the main job (bounds, gains, certificate, simulations) and write its report."""
         if html is None and pdf is None:
             fail("give --html FILE and/or --pdf FILE: where to write the report.")
+        # Check the outputs before the job runs (it takes tens of seconds).
+        output_path(html, "--html", (".html", ".htm"))
+        output_path(pdf, "--pdf", (".pdf",))
         from ..job import run_job
         from ..report import write_report_files
 
