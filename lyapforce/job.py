@@ -48,6 +48,7 @@ from .conditions import (
     certificate_failures,
     certified_region_grid,
     check,
+    jacobi_scaled,
     linearized_decay_rate,
 )
 from .robots import load_robot
@@ -289,12 +290,17 @@ class EigenBlock:
         Its eigenvalues (``numpy.linalg.eigvalsh``), ascending.
     positive : bool
         Whether it passed the positive-definiteness test of the certificate.
+    scaled_min : float, optional
+        The smallest eigenvalue of the Jacobi-scaled matrix ``D^-1/2 M D^-1/2``, D = diag(M),
+        on which the certificate tests positive definiteness (unit-free; None when a diagonal
+        entry is not positive).
     """
 
     name: str
     description: str
     eigenvalues: tuple[float, ...]
     positive: bool
+    scaled_min: float | None = None
 
 
 @dataclass(frozen=True)
@@ -770,14 +776,15 @@ def _certificate_stage(chk: CheckResult) -> CertificateSummary:
     failures = tuple(certificate_failures(cert))
     blocks = []
     for name, values in cert.eigenvalues.items():
-        vals = tuple(float(v) for v in np.sort(np.asarray(values, dtype=float)))
-        amax = max((abs(v) for v in vals), default=0.0)
+        scaled = jacobi_scaled(cert.matrices[name])
         blocks.append(
             EigenBlock(
                 name=str(name),
                 description=_describe_block(str(name)),
-                eigenvalues=vals,
-                positive=bool(vals) and vals[0] > 0 and vals[0] >= cert.rtol * amax,
+                eigenvalues=tuple(float(v) for v in np.sort(np.asarray(values, dtype=float))),
+                # The verdict is the certificate's own (certificate_failures), not re-derived here.
+                positive=not any(f.startswith(f"{name} ") for f in failures),
+                scaled_min=None if scaled is None else float(np.linalg.eigvalsh(scaled)[0]),
             )
         )
     return CertificateSummary(

@@ -75,6 +75,9 @@ def test_certificate_eigenvalues_match_numpy(job: JobResult):
     P = np.block([[lM * eye, -rho * lM * eye], [-rho * lM * eye, g.kp * eye]])
     block = next(b for b in job.certificate.blocks if b.name.startswith("P40_xe(lambda_max)"))
     np.testing.assert_allclose(block.eigenvalues, np.linalg.eigvalsh(P), rtol=REL_TOL)
+    d = np.sqrt(np.diag(P))
+    assert block.scaled_min == pytest.approx(np.linalg.eigvalsh(P / np.outer(d, d))[0], rel=REL_TOL)
+    assert all(b.scaled_min >= job.certificate.rtol for b in job.certificate.blocks)
     assert all(b.positive for b in job.certificate.blocks)
     assert job.certificate.rtol == tolerances.CERTIFICATE_EIG_RTOL
     assert all(v > 0 for _, v in job.certificate.sdot_coefficients)

@@ -322,6 +322,7 @@ def build_context(job: JobResult) -> dict[str, Any]:
                     "description": b.description,
                     "eigenvalues": ", ".join(fmt(v) for v in b.eigenvalues),
                     "min": fmt(min(b.eigenvalues) if b.eigenvalues else None),
+                    "scaled_min": fmt(b.scaled_min),
                     "positive": fmt(b.positive),
                 }
                 for b in cert.blocks

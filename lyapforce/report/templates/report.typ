@@ -157,14 +157,15 @@ Gains #d.design.origin\; certified: *#d.design.certified*.
 *Digital controller:* #d.design.sampled.
 
 = Certificate
-$rho$ = #d.certificate.rho 1/s. Each matrix below is evaluated at the worst-case inertia and
-stiffness and its eigenvalues are computed with `numpy.linalg.eigvalsh`; a matrix counts as
-positive definite when its smallest eigenvalue exceeds #d.certificate.rtol times its largest
-magnitude. Verified: *#d.certificate.verified*.
+$rho$ = #d.certificate.rho 1/s. Each matrix $M$ below is evaluated at the worst-case inertia
+and stiffness and its eigenvalues are computed with `numpy.linalg.eigvalsh`; it counts as
+positive definite when its diagonal is positive and the smallest eigenvalue of the unit-free
+Jacobi-scaled matrix $D^(-1\/2) M D^(-1\/2)$, $D = "diag" M$, is at least #d.certificate.rtol.
+Verified: *#d.certificate.verified*.
 #table(
-  columns: (auto, 1.4fr, 2fr, auto, auto),
-  ..th([matrix], [what it is], [eigenvalues], [smallest], [positive definite]),
-  ..d.certificate.blocks.map(b => (raw(b.name), b.description, b.eigenvalues, b.min, b.positive)).flatten(),
+  columns: (auto, 1.4fr, 2fr, auto, auto, auto),
+  ..th([matrix], [what it is], [eigenvalues], [smallest], [smallest, Jacobi-scaled], [positive definite]),
+  ..d.certificate.blocks.map(b => (raw(b.name), b.description, b.eigenvalues, b.min, b.scaled_min, b.positive)).flatten(),
 )
 #if d.certificate.sdot.len() > 0 {
   table(
