@@ -283,7 +283,12 @@ class _Model:
 
 @lru_cache(maxsize=4)
 def _model(_solver: str) -> _Model:
-    """One compiled model per solver, reused across calls (warm starts, no recompilation)."""
+    """One compiled model per solver, reused across calls (no recompilation).
+
+    Solves are *not* warm-started: cvxpy's Clarabel warm start reuses the previous solver
+    object and keeps its settings (e.g. a ``max_iter`` given to an earlier call), so results
+    would depend on the call history. Each solve starts from scratch; results are deterministic.
+    """
     return _Model()
 
 
@@ -320,7 +325,8 @@ def _solve(prob: Any, cnt: _Counter) -> str:
             # cvxpy's own "may be inaccurate" warning: statuses are counted here instead, and
             # SolverInaccurateWarning is issued when an inaccurate solve is behind a result.
             warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
-            prob.solve(solver=cnt.solver, warm_start=True, **cnt.options)
+            # no warm start: see _model (settings and iterates would leak between calls)
+            prob.solve(solver=cnt.solver, warm_start=False, **cnt.options)
     except cp.error.SolverError:
         cnt.failures += 1
         cnt.last_status = "solver_error"

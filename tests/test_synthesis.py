@@ -17,6 +17,7 @@ from lyapforce import (
     InfeasibleError,
     PlantBounds,
     Range,
+    SolverError,
     SolverInaccurateWarning,
     SpecError,
     load_problem,
@@ -355,3 +356,16 @@ def test_repair_already_certified_returns_a_rho_that_certifies_the_robustness():
     assert "already certified" in r.note and r.gains == g
     assert check(g, syn._scaled(b, gam), rho=r.rho).certified
     assert check(g, b, rho=r.rho).certified and r.check.certified and r.check.rho == r.rho
+
+
+def test_tune_result_does_not_depend_on_the_call_history(point_mass):
+    """Solver settings and iterates must not leak between calls (no warm start): the same tune
+    before and after other designs (one with max_iter = 2) gives identical gains and counts."""
+    p = point_mass
+    first = syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design)
+    with pytest.raises(SolverError):
+        syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design, solver_options={"max_iter": 2})
+    syn.tune(PlantBounds(6, 0, 6), p.limits, stiffness=p.environment, design=DesignSpec(1.5))
+    again = syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design)
+    assert again.gains == first.gains and again.rho == first.rho
+    assert again.stats.solves == first.stats.solves and not again.inaccurate
