@@ -26,7 +26,7 @@ import math
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import Any
 
@@ -302,6 +302,35 @@ class _Counter:
     failures: int = 0
     solver_time: float = 0.0
     last_status: str = ""
+    #: how many solves returned each status
+    status_counts: dict[str, int] = field(default_factory=dict)
+    #: solves whose outcome was used (a bisection step, a sweep point, the final solve) and
+    #: that returned an ``*_inaccurate`` status
+    used_inaccurate: int = 0
+    #: status of the last solve passed through :func:`_ok`
+    last_used_status: str = ""
+    #: bisection / sweep steps that ended with a status other than solved or infeasible
+    unresolved: dict[str, int] = field(default_factory=dict)
+    #: things the caller must be told (e.g. a stage that failed and was skipped)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def inaccurate_result(self) -> bool:
+        """Some solve whose outcome was used was inaccurate or unresolved."""
+        return self.used_inaccurate > 0 or bool(self.unresolved)
+
+    def all_notes(self) -> tuple[str, ...]:
+        out = list(self.notes)
+        if self.used_inaccurate:
+            out.append(f"{self.used_inaccurate} solve(s) whose outcome was used returned an *_inaccurate status")
+        if self.unresolved:
+            what = ", ".join(f"{k} x{v}" for k, v in sorted(self.unresolved.items()))
+            out.append(
+                f"bisection/sweep steps that ended with neither a solution nor a proof of infeasibility "
+                f"({what}) were treated as 'no certified design there' (conservative: the result is "
+                "re-certified, but may not be the optimum)"
+            )
+        return tuple(out)
 
 
 def _solver_options(solver: str, extra: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -330,12 +359,14 @@ def _solve(prob: Any, cnt: _Counter) -> str:
     except cp.error.SolverError:
         cnt.failures += 1
         cnt.last_status = "solver_error"
+        cnt.status_counts["solver_error"] = cnt.status_counts.get("solver_error", 0) + 1
         return "solver_error"
     cnt.solves += 1
     st = prob.solver_stats
     if st is not None and st.solve_time is not None:
         cnt.solver_time += float(st.solve_time)
     status = str(prob.status)
+    cnt.status_counts[status] = cnt.status_counts.get(status, 0) + 1
     if status.endswith("inaccurate"):
         cnt.inaccurate += 1
     if status in (cp.UNBOUNDED, cp.UNBOUNDED_INACCURATE):
@@ -344,15 +375,74 @@ def _solve(prob: Any, cnt: _Counter) -> str:
     return status
 
 
-def _ok(status: str) -> bool:
-    return status in ("optimal", "optimal_inaccurate")
+#: Statuses that give a usable solution / a (possibly inaccurate) proof of infeasibility.
+_SOLVED = ("optimal", "optimal_inaccurate")
+_INFEASIBLE = ("infeasible", "infeasible_inaccurate")
 
 
-def _feasible_rate(m: _Model, cnt: _Counter, omega: float, rho: float | None = None) -> bool:
+def _ok(status: str, cnt: _Counter, what: str, *, strict: bool = True) -> bool:
+    """Whether the solve found a point (True) or proved infeasibility (False).
+
+    Any other status (``user_limit``: iteration or time limit; ``solver_error``; anything
+    unknown) is neither an answer nor a proof. With ``strict`` (a solve that decides the
+    outcome: the first feasibility test, the final solve) it raises :class:`SolverError`
+    naming the status, instead of being read as "infeasible". Without (one step of a
+    bisection or sweep) it counts as "no certified design found there" — conservative, the
+    returned gains are re-certified anyway — and is counted in ``cnt.unresolved``. An
+    ``*_inaccurate`` status is used and counted in ``cnt.used_inaccurate``. Either count makes
+    the result ``inaccurate`` (with a :class:`SolverInaccurateWarning`).
+    """
+    cnt.last_used_status = status
+    if status in _SOLVED or status in _INFEASIBLE:
+        if status.endswith("inaccurate"):
+            cnt.used_inaccurate += 1
+        return status in _SOLVED
+    if not strict:
+        cnt.unresolved[status] = cnt.unresolved.get(status, 0) + 1
+        return False
+    raise SolverError(
+        f"{cnt.solver} stopped with status {status!r} while {what}: that is neither a solution "
+        "nor a proof of infeasibility. Allow more iterations or looser tolerances "
+        "(solver_options), or try the other solver."
+    )
+
+
+def _inaccurate_hint(cnt: _Counter) -> str:
+    """A sentence for error messages when inaccurate solves were behind the answer."""
+    if not cnt.used_inaccurate:
+        return ""
+    return (
+        f" ({cnt.used_inaccurate} of the {cnt.solves} solves behind it returned an *_inaccurate "
+        "status: tighten the solver tolerances or allow more iterations.)"
+    )
+
+
+def _infeasible_or_raise(cnt: _Counter, diagnose: Callable[[], InfeasibleError]) -> SolverError:
+    """The InfeasibleError of ``diagnose`` only when the decisive solve *proved* infeasibility."""
+    if cnt.unresolved:
+        what = ", ".join(f"{k} x{v}" for k, v in sorted(cnt.unresolved.items()))
+        return SolverError(
+            f"{cnt.solver} found no design, but some solves ended with neither a solution nor a "
+            f"proof of infeasibility ({what}), so no limit is blamed. Allow more iterations or "
+            "looser tolerances (solver_options), or try the other solver."
+        )
+    if cnt.last_used_status != "infeasible":
+        return SolverError(
+            f"{cnt.solver} returned {cnt.last_used_status!r} for the least demanding design the limits "
+            "allow: infeasibility is not proved to the requested accuracy, so no limit is blamed. "
+            "Tighten the solver tolerances (solver_options) or try the other solver."
+        )
+    return diagnose()
+
+
+def _feasible_rate(
+    m: _Model, cnt: _Counter, omega: float, rho: float | None = None, *, strict: bool = False
+) -> bool:
     """Is there a certified design with force-loop rate ω (at ρ, or the best ρ for ω)?"""
     m.set_rate(omega)
     m.set_rho(_RHO_PER_RATE * omega if rho is None else rho)
-    return _ok(_solve(m.feasible, cnt))
+    what = f"testing the force-loop rate ω = {omega:.6g} 1/s"
+    return _ok(_solve(m.feasible, cnt), cnt, what, strict=strict)
 
 
 def _log_bisect(ok: Callable[[float], bool], good: float, bad: float, rtol: float) -> float:
@@ -387,11 +477,16 @@ class SolveStats:
     inaccurate : int
         Of those, how many returned an ``*_inaccurate`` status.
     failures : int
-        Solves where the solver raised (counted as infeasible points of a sweep).
+        Solves where the solver raised (status ``solver_error``; reported as SolverError).
     solver_time : float
         Sum of the solvers' own times, s.
     wall_time : float
         Wall time of the whole call, s.
+    status_counts : dict of str to int
+        How many solves returned each cvxpy status (``"solver_error"`` when the solver raised).
+    notes : tuple of str
+        What the caller must know about how the result was reached (e.g. a design stage that
+        failed and was skipped; it was also issued as a warning).
     """
 
     solver: str
@@ -401,6 +496,8 @@ class SolveStats:
     failures: int
     solver_time: float
     wall_time: float
+    status_counts: dict[str, int] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -628,6 +725,8 @@ def _stats(cnt: _Counter, t0: float) -> SolveStats:
         failures=cnt.failures,
         solver_time=cnt.solver_time,
         wall_time=time.perf_counter() - t0,
+        status_counts=dict(sorted(cnt.status_counts.items())),
+        notes=cnt.all_notes(),
     )
 
 
@@ -835,8 +934,8 @@ def tune(
         return _feasible_rate(m, cnt, w, fixed)
 
     # ---- stage (i): the largest certified rate ω*
-    if not ok_rate(w_lo):
-        raise _diagnose(m, cnt, bounds, limits, gamma, fixed)
+    if not _feasible_rate(m, cnt, w_lo, fixed, strict=True):
+        raise _infeasible_or_raise(cnt, lambda: _diagnose(m, cnt, bounds, limits, gamma, fixed))
     capped = ok_rate(w_hi)  # ω* set by the limits (or the fixed ρ), not by (41)/(43)
     w_star = w_hi if capped else _log_bisect(ok_rate, w_lo, w_hi, SYNTHESIS_BISECTION_RTOL)
 
@@ -851,7 +950,7 @@ def tune(
 
         def ok_rho(r: float) -> bool:
             m.set_rho(r)
-            return _ok(_solve(m.feasible, cnt))
+            return _ok(_solve(m.feasible, cnt), cnt, f"testing ρ = {r:.6g} 1/s", strict=False)
 
         good, top = rho_lo, _RHO_PER_RATE * w_star * 1.01
         for _ in range(80):
@@ -871,21 +970,33 @@ def tune(
     def diss(r: float) -> float:
         m.set_rho(r)
         st = _solve(m.dissipation, cnt)
-        return float(m.t.value) if _ok(st) and m.t.value is not None else -np.inf
+        ok = _ok(st, cnt, f"maximising the dissipation margin at ρ = {r:.6g} 1/s", strict=False)
+        return float(m.t.value) if ok and m.t.value is not None else -np.inf
 
     rho_best, t_best = _golden_max(diss, rho_lo, rho_hi, 9, 20)
     if not np.isfinite(t_best):
-        raise _diagnose(m, cnt, bounds, limits, gamma, fixed)
+        raise _infeasible_or_raise(cnt, lambda: _diagnose(m, cnt, bounds, limits, gamma, fixed))
 
     # ---- stage (iii): smallest k_F at that ρ, keeping 99.9 % of the margin
     m.set_rho(rho_best)
     m.t_min.value = t_best - 1e-6 * abs(t_best)
     status = _solve(m.min_kf, cnt)
-    if not _ok(status):
+    if status in _SOLVED:
+        _ok(status, cnt, "minimising k_F")
+    else:
+        # stage (iii) failed (e.g. the margin constraint is infeasible to the solver's accuracy):
+        # return the stage-(ii) gains, and say so
+        note = (
+            f"stage (iii) (smallest k_F at the margin) failed with status {status!r}; the "
+            "stage-(ii) gains (largest margin, k_F not minimised) are returned"
+        )
+        cnt.notes.append(note)
+        warnings.warn(note + ".", SolverInaccurateWarning, stacklevel=2)
         status = _solve(m.dissipation, cnt)
-        if not _ok(status):
+        if not _ok(status, cnt, f"re-solving stage (ii) at ρ = {rho_best:.6g} 1/s"):
             raise SolverError(f"{solver} failed at the chosen ρ = {rho_best:g} 1/s (status {status}).")
-    inaccurate = status.endswith("inaccurate")
+    cnt.last_status = status
+    inaccurate = cnt.inaccurate_result
     gains = _gains_from(m.gains_value(), limits)
     return _finish_tune(gains, rho_best, w_star, gamma, bounds, limits, kpair, cnt, t0, inaccurate)
 
@@ -910,11 +1021,13 @@ def _finish_tune(
             f"the designed gains {gains} fail the numpy certificate at ρ = {rho:.6g} 1/s"
             + ("" if res.certified else " (nominal bounds)")
             + f": {bad.reason}"
+            + _inaccurate_hint(cnt)
         )
     if inaccurate:
         warnings.warn(
-            f"{cnt.solver} returned an inaccurate solution; the gains pass the numpy certificate "
-            "but the optimum may be off.",
+            f"{cnt.solver}: the design rests on inaccurate or unresolved solves ("
+            + "; ".join(n for n in cnt.all_notes() if "stage (iii)" not in n)
+            + "); the gains pass the numpy certificate but the optimum may be off.",
             SolverInaccurateWarning,
             stacklevel=3,
         )
@@ -1072,12 +1185,12 @@ def repair(
     # the ρ range where the limits admit certified gains: [ρ(ω_min), sup]
     w_lo, _ = _rate_range(limits)
     rho_lo = _RHO_PER_RATE * w_lo
-    if not _feasible_rate(m, cnt, w_lo):
-        raise _diagnose(m, cnt, bounds, limits, gam, None)
+    if not _feasible_rate(m, cnt, w_lo, strict=True):
+        raise _infeasible_or_raise(cnt, lambda: _diagnose(m, cnt, bounds, limits, gam, None))
 
     def ok_rho(r: float) -> bool:
         m.set_rho(r)
-        return _ok(_solve(prob, cnt))
+        return _ok(_solve(prob, cnt), cnt, f"testing ρ = {r:.6g} 1/s", strict=False)
 
     good, top = rho_lo, 2.0 * rho_lo
     for _ in range(80):
@@ -1091,17 +1204,18 @@ def repair(
     def neg_dist(r: float) -> float:
         m.set_rho(r)
         st = _solve(prob, cnt)
-        return -float(prob.value) if _ok(st) and prob.value is not None else -np.inf
+        ok = _ok(st, cnt, f"minimising the distance at ρ = {r:.6g} 1/s", strict=False)
+        return -float(prob.value) if ok and prob.value is not None else -np.inf
 
     n_grid = int(min(41, max(9, 4 * math.log10(rho_hi / rho_lo) + 5)))
     rho_best, v = _golden_max(neg_dist, rho_lo, rho_hi, n_grid, 25)
     if not np.isfinite(v):
-        raise _diagnose(m, cnt, bounds, limits, gam, None)
+        raise _infeasible_or_raise(cnt, lambda: _diagnose(m, cnt, bounds, limits, gam, None))
     m.set_rho(rho_best)
     status = _solve(prob, cnt)
-    if not _ok(status):
-        raise SolverError(f"{solver} failed at the chosen ρ = {rho_best:g} 1/s (status {status}).")
-    inaccurate = status.endswith("inaccurate")
+    if not _ok(status, cnt, f"minimising the distance at the chosen ρ = {rho_best:.6g} 1/s"):
+        raise SolverError(f"{solver} found no repair at the chosen ρ = {rho_best:g} 1/s (status {status}).")
+    inaccurate = cnt.inaccurate_result
     g_solver = _gains_from(m.gains_value(), limits)
     # A gain the solver moved by less than SYNTHESIS_ACTIVE_LIMIT_RTOL keeps its given value,
     # but only when that value lies within its limits (a given gain outside them must move
@@ -1121,11 +1235,15 @@ def repair(
             break
     else:
         bad = res if not res.certified else rob
-        raise CertificateError(f"the repaired gains {g1} fail the numpy certificate at ρ = {rho_best:.6g} 1/s: {bad.reason}")
+        raise CertificateError(
+            f"the repaired gains {g1} fail the numpy certificate at ρ = {rho_best:.6g} 1/s: {bad.reason}"
+            + _inaccurate_hint(cnt)
+        )
     if inaccurate:
         warnings.warn(
-            f"{solver} returned an inaccurate solution; the repaired gains pass the numpy "
-            "certificate but may not be the nearest.",
+            f"{solver}: the repair rests on inaccurate or unresolved solves ("
+            + "; ".join(cnt.all_notes())
+            + "); the repaired gains pass the numpy certificate but may not be the nearest.",
             SolverInaccurateWarning,
             stacklevel=2,
         )

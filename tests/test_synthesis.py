@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+import warnings
 
 import numpy as np
 import pytest
@@ -358,6 +359,78 @@ def test_repair_already_certified_returns_a_rho_that_certifies_the_robustness():
     assert check(g, b, rho=r.rho).certified and r.check.certified and r.check.rho == r.rho
 
 
+# --------------------------------------------------------------------------- solver statuses
+def _fake_status(monkeypatch, rewrite):
+    """Wrap syn._solve: ``rewrite(prob, status, n)`` gives the status reported for solve n."""
+    real, calls = syn._solve, []
+
+    def fake(prob, cnt):
+        st = real(prob, cnt)
+        calls.append(st)
+        return rewrite(prob, st, len(calls))
+
+    monkeypatch.setattr(syn, "_solve", fake)
+    return calls
+
+
+@pytest.mark.parametrize("opts", [{"max_iter": 2}, {"max_iter": 8}], ids=["max-iter-2", "max-iter-8"])
+def test_iteration_limit_is_a_solver_error_not_infeasibility(point_mass, opts):
+    """user_limit is neither a solution nor a proof of infeasibility. max_iter = 2 stops the very
+    first solve: SolverError naming the status. max_iter = 8 stops some bisection steps: either
+    SolverError, or certified gains flagged inaccurate with a warning; never InfeasibleError."""
+    p = point_mass
+    calls = [
+        lambda: syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design, solver_options=opts),
+        lambda: syn.repair(BAD, p.bounds, p.limits, solver_options=opts),
+    ]
+    for call in calls:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                r = call()
+            except SolverError as e:
+                assert not isinstance(e, InfeasibleError), str(e)
+                assert "user_limit" in str(e)
+                continue
+        assert opts["max_iter"] > 2
+        assert r.check.certified and r.inaccurate
+        assert any(issubclass(w.category, SolverInaccurateWarning) for w in caught)
+        assert r.stats.status_counts.get("user_limit", 0) > 0
+
+
+@pytest.mark.parametrize("status", ["infeasible_inaccurate", "solver_error"], ids=["infeasible-inacc", "solver-error"])
+def test_unproved_infeasibility_is_not_an_infeasible_error(point_mass, monkeypatch, status):
+    p = point_mass
+    _fake_status(monkeypatch, lambda prob, st, n: status)
+    with pytest.raises(SolverError, match=status) as ei:
+        syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design)
+    assert not isinstance(ei.value, InfeasibleError)
+
+
+def test_inaccurate_solve_in_the_bisection_flags_the_result(point_mass, monkeypatch):
+    """Only the 3rd solve (a step of the ω bisection) is inaccurate: the result must say so."""
+    p = point_mass
+    _fake_status(monkeypatch, lambda prob, st, n: "optimal_inaccurate" if (n == 3 and st == "optimal") else st)
+    with pytest.warns(SolverInaccurateWarning, match="inaccurate"):
+        r = syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design)
+    assert r.inaccurate and r.check.certified
+    assert any("inaccurate" in n for n in r.stats.notes)
+
+
+def test_failed_min_kf_stage_is_reported(point_mass, monkeypatch):
+    p = point_mass
+    _fake_status(monkeypatch, lambda prob, st, n: "infeasible" if prob is syn._model("CLARABEL").min_kf else st)
+    with pytest.warns(SolverInaccurateWarning, match=r"stage \(iii\)"):
+        r = syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design)
+    assert r.check.certified and any("stage (iii)" in n for n in r.stats.notes)
+
+
+def test_solve_stats_count_every_status(tuned):
+    st = tuned.stats
+    assert sum(st.status_counts.values()) == st.solves + st.failures
+    assert st.status_counts.get("optimal", 0) >= 1 and st.status == "optimal"
+
+
 def test_tune_result_does_not_depend_on_the_call_history(point_mass):
     """Solver settings and iterates must not leak between calls (no warm start): the same tune
     before and after other designs (one with max_iter = 2) gives identical gains and counts."""
@@ -368,4 +441,4 @@ def test_tune_result_does_not_depend_on_the_call_history(point_mass):
     syn.tune(PlantBounds(6, 0, 6), p.limits, stiffness=p.environment, design=DesignSpec(1.5))
     again = syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design)
     assert again.gains == first.gains and again.rho == first.rho
-    assert again.stats.solves == first.stats.solves and not again.inaccurate
+    assert again.stats.status_counts == first.stats.status_counts and not again.inaccurate
