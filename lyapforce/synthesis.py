@@ -52,6 +52,7 @@ from .tolerances import (
     SOLVER_FEAS_TOL,
     SYNTHESIS_ACTIVE_LIMIT_RTOL,
     SYNTHESIS_BISECTION_RTOL,
+    SYNTHESIS_DIAGNOSE_MARGIN,
     SYNTHESIS_LMI_MARGIN,
     SYNTHESIS_SOLVER_GAP_TOL,
 )
@@ -174,10 +175,13 @@ class _Model:
 
     LMIS = ("Q38", "P40_xe_max", "P40_xe_min", "P40_s")
 
-    def __init__(self) -> None:
+    def __init__(self, eps: float = _EPS) -> None:
         import cvxpy as cp
 
         self.cp = cp
+        #: the relative LMI margin ε of this model, and the ρ it uses for a target rate ω
+        self.eps = float(eps)
+        self.rho_per_rate = (1.0 + self.eps) / (1.0 - self.eps) ** 2
         self.blocks = _affine_blocks()
         self.x = cp.Variable(4, name="x")
         self.lo = cp.Parameter(4, name="lo")
@@ -196,7 +200,7 @@ class _Model:
             self.par[key] = ps
             M = ps[0] + sum(ps[i + 1] * self.x[i] for i in range(4))
             exprs[key] = (M + M.T) / 2
-        margin = [exprs[k] - _EPS * cp.diag(cp.diag(exprs[k])) >> 0 for k in self.LMIS]
+        margin = [exprs[k] - self.eps * cp.diag(cp.diag(exprs[k])) >> 0 for k in self.LMIS]
         box = [self.x >= self.lo, self.x <= self.hi]
         base = margin + box
         # k_I = ω (1 + k_F): s_I x_I = ω + (ω s_F) x_F
@@ -282,14 +286,14 @@ class _Model:
 
 
 @lru_cache(maxsize=4)
-def _model(_solver: str) -> _Model:
+def _model(_solver: str, eps: float = _EPS) -> _Model:
     """One compiled model per solver, reused across calls (no recompilation).
 
     Solves are *not* warm-started: cvxpy's Clarabel warm start reuses the previous solver
     object and keeps its settings (e.g. a ``max_iter`` given to an earlier call), so results
     would depend on the call history. Each solve starts from scratch; results are deterministic.
     """
-    return _Model()
+    return _Model(eps)
 
 
 # --------------------------------------------------------------------------- solving
@@ -440,7 +444,7 @@ def _feasible_rate(
 ) -> bool:
     """Is there a certified design with force-loop rate ω (at ρ, or the best ρ for ω)?"""
     m.set_rate(omega)
-    m.set_rho(_RHO_PER_RATE * omega if rho is None else rho)
+    m.set_rho(m.rho_per_rate * omega if rho is None else rho)
     what = f"testing the force-loop rate ω = {omega:.6g} 1/s"
     return _ok(_solve(m.feasible, cnt), cnt, what, strict=strict)
 
@@ -752,18 +756,65 @@ def _relaxations(limits: GainLimits, gamma: float) -> list[tuple[str, Callable[[
 
 
 def _diagnose(m: _Model, cnt: _Counter, bounds: PlantBounds, limits: GainLimits, gamma: float, rho: float | None) -> InfeasibleError:
-    """Re-solve with each limit relaxed; name those that restore feasibility and by how much."""
+    """Find what blocks the design and what to relax; return the InfeasibleError to raise.
 
-    def feasible(lim: GainLimits, gam: float) -> bool:
-        m.set_problem(bounds, lim, gam)
-        lo, hi = _rate_range(lim)
-        w = lo if rho is None else min(hi, rho / _RHO_PER_RATE)
-        if rho is not None and w < lo:
-            return False
-        return _feasible_rate(m, cnt, w, rho)
+    Tried in turn: (1) the design margin — is the problem feasible with the much smaller
+    margin SYNTHESIS_DIAGNOSE_MARGIN, with gains that pass the numpy certificate? Then the
+    limits do admit certified gains, only not with the room ε the design demands; (2) a fixed
+    ``design.rho`` — is it feasible with ρ free, and for which ρ? (3) each limit (and γ)
+    relaxed alone, up to x1000, bisected to the smallest relaxation that works.
+    """
+
+    def feasible(lim: GainLimits, gam: float, r: float | None = rho, model: _Model = m) -> bool:
+        model.set_problem(bounds, lim, gam)
+        lo, _ = _rate_range(lim)
+        # at a fixed ρ the least demanding rate is the smallest one (42) has to allow
+        return _feasible_rate(model, cnt, lo, r)
 
     fixes: list[str] = []
     blocking: list[str] = []
+    head = ""
+    # (1) the design margin ε
+    small = _model(cnt.solver, SYNTHESIS_DIAGNOSE_MARGIN)
+    if feasible(limits, gamma, rho, small):
+        g = _gains_from(small.gains_value(), limits)
+        r_small = small.rho
+        nominal = check(g, bounds, rho=r_small)
+        robust = check(g, _scaled(bounds, gamma), rho=r_small)
+        if nominal.certified and robust.certified:
+            head = (
+                f"the limits admit gains that pass the certificate — e.g. {g} at ρ = {r_small:.6g} 1/s "
+                f"(lyapforce check certifies them) — but only with less room than the design margin "
+                f"ε = {_EPS:g} (SYNTHESIS_LMI_MARGIN: tune and repair require every LMI of (38), (40) as "
+                "M ⪰ ε·Diag(M), so that the numpy certificate passes robustly)."
+            )
+            blocking.append("SYNTHESIS_LMI_MARGIN")
+    # (2) a fixed design.rho
+    if rho is not None and feasible(limits, gamma, None):
+        lo, _ = _rate_range(limits)
+        r_min = m.rho_per_rate * lo
+
+        def ok_r(r: float) -> bool:
+            return feasible(limits, gamma, r)
+
+        top = 2.0 * r_min
+        for _ in range(80):
+            if not ok_r(top):
+                break
+            top *= 2.0
+        r_max = _log_bisect(ok_r, r_min, top, 1e-3) if ok_r(r_min) else r_min
+        fixes.append(
+            f"set design.rho within [{r_min:.4g}, {r_max:.4g}] 1/s (now {rho:g}), or remove it and "
+            "let tune choose ρ"
+        )
+        blocking.append("design.rho")
+        if not head:
+            head = (
+                f"no gains within the limits are certified at the fixed design.rho = {rho:g} 1/s: "
+                f"with these limits certified gains exist only for ρ in [{r_min:.4g}, {r_max:.4g}] 1/s "
+                + ("((41) and (43) cap ρ)." if rho > r_max else "((42) needs ρ >= k_I/(1+k_F)).")
+            )
+    # (3) each limit alone
     for name, relax, current in _relaxations(limits, gamma):
         for top in (10.0, 1000.0):
             try:
@@ -786,7 +837,7 @@ def _diagnose(m: _Model, cnt: _Counter, bounds: PlantBounds, limits: GainLimits,
                 break
     m.set_problem(bounds, limits, gamma)
     where = "" if rho is None else f" at the fixed design.rho = {rho:g} 1/s"
-    msg = (
+    msg = head or (
         f"no gains within the limits are certified{where} with λ_M and Φ multiplied by "
         f"γ = {gamma:g}: (41) and (43) cap ρ below what (42) needs with k_I >= limits.ki.min "
         f"and k_F <= limits.kf.max."
@@ -798,7 +849,7 @@ def _diagnose(m: _Model, cnt: _Counter, bounds: PlantBounds, limits: GainLimits,
             "No single limit (relaxed up to x1000) restores feasibility: relax several at once "
             "(larger kp.max and kd.max, smaller ki.min)" + (", or a smaller design.robustness_min." if gamma > 1 else ".")
         )
-        blocking = [n for n, _, _ in _relaxations(limits, gamma)]
+        blocking += [n for n, _, _ in _relaxations(limits, gamma)]
     return InfeasibleError(msg, blocking=tuple(blocking), suggestion=suggestion)
 
 
@@ -893,8 +944,12 @@ def tune(
     Raises
     ------
     InfeasibleError
-        When no gains within the limits are certified; names the blocking limits and by how
-        much to relax each.
+        When the solver proves the design infeasible; names what blocks it — the design margin
+        ε itself (the limits admit certified gains, but with less room than ε), a fixed
+        ``design.rho`` (with the ρ range that works), or limits — and by how much to relax each.
+    SolverError
+        When a decisive solve ends with neither a solution nor a proof of infeasibility
+        (e.g. ``user_limit``): the status is named and no limit is blamed.
     CertificateError
         When the solver's answer fails the numpy certificate (it is never reported certified).
     SpecError

@@ -123,3 +123,9 @@ ATTRACTION_RHO_EDGE = 1e-3
 # D^-1/2 M D^-1/2 (D = diag(M); unit-free, eigenvalues in [0, n]): a block passes when that
 # matrix's smallest eigenvalue is >= CERTIFICATE_EIG_RTOL. The design margin
 # SYNTHESIS_LMI_MARGIN (M ⪰ ε Diag M, i.e. that eigenvalue >= ε) therefore implies it.
+
+# --- synthesis (diagnosis of infeasible designs) ----------------------------------------
+#: When a design is infeasible, it is re-solved with this (much smaller) LMI margin: if that
+#: is feasible and the gains pass the numpy certificate (CERTIFICATE_EIG_RTOL), the limits do
+#: admit certified gains and the blocker is the design margin SYNTHESIS_LMI_MARGIN itself.
+SYNTHESIS_DIAGNOSE_MARGIN = 1e-6

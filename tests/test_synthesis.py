@@ -442,3 +442,34 @@ def test_tune_result_does_not_depend_on_the_call_history(point_mass):
     again = syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design)
     assert again.gains == first.gains and again.rho == first.rho
     assert again.stats.status_counts == first.stats.status_counts and not again.inaccurate
+
+
+# --------------------------------------------------------------------------- infeasibility messages
+def test_infeasible_only_by_the_design_margin_says_so():
+    """Limits that admit exactly one gain set, certified by check but with less room than ε:
+    the error must not claim "no gains within the limits are certified"; it names the margin."""
+    b, g = PlantBounds(6, 4, 1), Gains(2000, 200, 1, 30.7)
+    assert check(g, b).certified
+    one = _lim((2000, 2000), (200, 200), (1, 1), (30.7, 30.7))
+    with pytest.raises(InfeasibleError, match="design margin") as info:
+        syn.tune(b, one, stiffness=(5e3, 5e4), design=DesignSpec(1.0))
+    err = info.value
+    assert "no gains within the limits are certified" not in str(err)
+    assert "SYNTHESIS_LMI_MARGIN" in err.blocking and "SYNTHESIS_LMI_MARGIN" in str(err)
+
+
+def test_infeasible_fixed_rho_names_design_rho_and_the_range_works(point_mass):
+    """design.rho = 200 1/s is far above what (41), (43) allow: design.rho must be named, with a
+    ρ range in which tune then succeeds."""
+    p = point_mass
+    design = DesignSpec(robustness_min=1.0, rho=200.0)
+    with pytest.raises(InfeasibleError, match="design.rho") as info:
+        syn.tune(p.bounds, p.limits, stiffness=p.environment, design=design)
+    err = info.value
+    assert err.blocking[0] == "design.rho"
+    m = re.search(r"set design\.rho within \[([0-9.e+-]+), ([0-9.e+-]+)\]", err.suggestion)
+    assert m, err.suggestion
+    lo, hi = float(m.group(1)), float(m.group(2))
+    assert lo < hi < 200.0
+    r = syn.tune(p.bounds, p.limits, stiffness=p.environment, design=DesignSpec(1.0, rho=math.sqrt(lo * hi)))
+    assert r.certified and r.rho == pytest.approx(math.sqrt(lo * hi), rel=1e-12)
