@@ -19,10 +19,8 @@ Each timing is the best of a few repetitions.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
-from _row import Row
+from _row import Row, best_of
 
 from lyapforce import linear as L
 from lyapforce import polytopic as P
@@ -34,13 +32,9 @@ K = (5.0e3, 5.0e4)
 GAINS = Gains(1000.0, 100.0, 1.0, 5.0)
 
 
+
 def _best(fn, repeat: int = 5) -> tuple[float, object]:
-    best, out = float("inf"), None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
+    return best_of(fn, repeat)
 
 
 def _sdp_rows(vertices: str, target_s: float) -> list[Row]:

@@ -18,11 +18,10 @@ Each timing is the best of a few repetitions.
 
 from __future__ import annotations
 
-import time
 import types
 
 import numpy as np
-from _row import Row
+from _row import Row, best_of
 
 from lyapforce.bounds import DEFAULT_DIRECTIONS, _half_sphere, compute_bounds, phi_unit
 from lyapforce.robots import ur5
@@ -32,13 +31,9 @@ TARGET_S = 2.0
 H = 1e-6  # m, central-difference step
 
 
+
 def _best(fn, repeat: int = 3) -> tuple[float, object]:
-    best, out = float("inf"), None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
+    return best_of(fn, repeat)
 
 
 def _fd_dB(robot, q: np.ndarray) -> np.ndarray:
