@@ -95,6 +95,11 @@ def test_tune_point_mass_json():
     assert doc["margins"]["robustness"] >= 1.5
     assert doc["objective"].startswith("Lexicographic")
     assert isinstance(doc["active_limits"], list)
+    # the robustness-scaled check and the inaccuracy flag are part of the result
+    assert doc["robust_check"]["certified"] is True and doc["robust_check"]["rho"] == doc["rho"]
+    assert doc["robust_check"]["bounds"]["lambda_max"] == pytest.approx(1.5 * doc["bounds"]["lambda_max"], rel=1e-12)
+    assert doc["inaccurate"] is False
+    assert sum(doc["stats"]["status_counts"].values()) == doc["stats"]["solves"] + doc["stats"]["failures"]
 
 
 def test_tune_default_problem_text():
@@ -102,6 +107,10 @@ def test_tune_default_problem_text():
     assert res.exit_code == 0, res.output
     for text in ("problem: ur5-table", "gains (certified)", "active limits:", "ρ =", "objective:", "robustness γ*"):
         assert text in res.stdout
+    # the default problem's bounds are sampled from the robot: the output must say the
+    # certificate rests on that estimate
+    assert "bounds (sampled estimate)" in res.stdout
+    assert "NOTE: these bounds are a sampled estimate" in res.stdout and "statuses:" in res.stdout
 
 
 def test_tune_infeasible_problem_exits_two(tmp_path):

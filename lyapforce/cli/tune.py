@@ -148,6 +148,7 @@ def render_tune(run: TuneRun) -> str:
         f"bounds ({run.bounds_kind}): λ_M = {_g(b.lambda_max)} kg, Φ = {_g(b.phi)} kg"
         + ("" if b.lambda_min is None else f", λ_m = {_g(b.lambda_min)} kg")
         + f"; stiffness k in [{_g(kmin)}, {_g(kmax)}] N/m",
+        *_bounds_note(run.bounds_kind),
         "",
         "gains (certified):",
         f"  k_P = {_g(g.kp):>12} N/m     limits [{_g(lim.kp.lo)}, {_g(lim.kp.hi)}]",
@@ -170,8 +171,22 @@ def render_tune(run: TuneRun) -> str:
         f"solver: {r.stats.solver}, last status {r.stats.status}, {r.stats.solves} SDPs"
         + (f" ({r.stats.inaccurate} inaccurate)" if r.stats.inaccurate else "")
         + f", solver time {r.stats.solver_time:.3g} s, wall {r.stats.wall_time:.3g} s",
+        "statuses: " + ", ".join(f"{k} x{v}" for k, v in r.stats.status_counts.items()),
     ]
+    if r.inaccurate:
+        lines.append("WARNING: the design rests on inaccurate or unresolved solves (it is still certified):")
+    lines += [f"  note: {n}" for n in r.stats.notes]
     return "\n".join(lines)
+
+
+def _bounds_note(kind: str) -> list[str]:
+    """A warning line when the bounds the certificate rests on are not given or proved."""
+    if kind in ("given", "user", "guaranteed"):
+        return []
+    return [
+        f"NOTE: these bounds are a {kind} (sampled over the workspace, not proved): the certificate "
+        "holds for the robot only if its true λ_M, Φ (and λ_m) lie within them."
+    ]
 
 
 @guarded
@@ -206,7 +221,9 @@ def tune_command(
                 "objective": run.result.objective,
                 "robustness_required": run.result.robustness_required,
                 "stats": to_dict(run.result.stats),
+                "inaccurate": run.result.inaccurate,
                 "check": to_dict(run.result.check),
+                "robust_check": to_dict(run.result.robust_check),
                 "sampled": None if run.sampled is None else to_dict(run.sampled.verdict),
             }
         )
