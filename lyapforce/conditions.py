@@ -362,8 +362,11 @@ class Margins:
         ``(ẋ, ρe)``, both m/s, so that ``−V̇ >= μ_s (|ẋ|² + ρ²|e|²)``; units N·s/m.
     robustness : float
         γ*, the supremum of the factors γ by which λ_M and Φ may **both** be multiplied with
-        the ρ window still non-empty (the gains still certified). ``γ* > 1`` iff the window
-        at the nominal bounds is non-empty; ``0`` when no γ works. Independent of ρ.
+        the ρ window still non-empty. ``γ* > 1`` iff the window at the nominal bounds is
+        non-empty — which is when the gains are certified, except within the stated tolerance
+        of the window's edges (see the module docstring); ``0`` when no γ works. Independent
+        of ρ. The certificate at a γ-scaled bound must be evaluated at a ρ inside the scaled
+        window (the rule's ρ at nominal bounds may lie outside it).
     """
 
     dissipation: float
