@@ -685,14 +685,24 @@ def check(
     r_in = None if rho is None else _array("rho", rho)
     kpair = stiffness_pair(stiffness)
     lm = None if bounds.lambda_min is None else np.asarray(bounds.lambda_min, dtype=float)
-    c = _core(
-        *(np.asarray(v, dtype=float) for v in (g.kp, g.kd, g.kf, g.ki)),
-        np.asarray(bounds.lambda_max, dtype=float),
-        np.asarray(bounds.phi, dtype=float),
-        lm,
-        r_in,
-        CERTIFICATE_EIG_RTOL,
-    )
+    with np.errstate(all="ignore"):  # overflow is detected below and reported as such
+        c = _core(
+            *(np.asarray(v, dtype=float) for v in (g.kp, g.kd, g.kf, g.ki)),
+            np.asarray(bounds.lambda_max, dtype=float),
+            np.asarray(bounds.phi, dtype=float),
+            lm,
+            r_in,
+            CERTIFICATE_EIG_RTOL,
+        )
+    ends = {"ρ_42": float(c["lo"]), "ρ_41": float(c["u41"]), "ρ_43": float(c["u43"]), "ρ": float(c["rho"])}
+    if not all(math.isfinite(v) and v > 0 for v in ends.values()):
+        shown = ", ".join(f"{k} = {v:.4g}" for k, v in ends.items())
+        raise SpecError(
+            "gains",
+            f"the ρ window cannot be computed in floating point ({shown} 1/s): the gains and bounds "
+            "span too many orders of magnitude (overflow or underflow). Express them in other units "
+            "(e.g. kN/m, ms) so that the values are nearer 1.",
+        )
     r = float(c["rho"])
     conds = {
         eq: ConditionResult(
@@ -776,7 +786,8 @@ def check_many(
     ki_ = _array("gains.ki", ki)
     lM, ph, lm = _check_bounds(lambda_max, phi, lambda_min)
     r = None if rho is None else _array("rho", rho)
-    c = _core(kp_, kd_, kf_, ki_, lM, ph, lm, r, CERTIFICATE_EIG_RTOL)
+    with np.errstate(all="ignore"):  # overflowing entries give NaN/inf: not certified
+        c = _core(kp_, kd_, kf_, ki_, lM, ph, lm, r, CERTIFICATE_EIG_RTOL)
     return CheckArrays(
         certified=np.asarray(c["certified"]),
         window_nonempty=np.asarray(c["nonempty"]),

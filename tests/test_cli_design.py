@@ -76,6 +76,24 @@ def test_check_bad_input_exit_two_without_traceback(args, message):
     assert "Traceback" not in res.output
 
 
+def test_check_overflowing_window_is_a_clear_error_without_warnings():
+    """Extreme but finite input: the ρ window overflows; the message says so (not "rho: must be
+    finite" for a ρ the user never gave), exit 2, and no RuntimeWarning leaks."""
+    import warnings
+
+    from lyapforce import PlantBounds, SpecError
+    from lyapforce.conditions import check
+
+    big = ["--kp", "1e308", "--kd", "1e308", "--kf", "1e308", "--ki", "1e308"]
+    res = run(["check", *big, "--lambda-max", "1e-308", "--phi", "0"])
+    assert res.exit_code == 2 and "Traceback" not in res.output
+    assert "ρ window cannot be computed" in res.output and "rho: must be finite" not in res.output
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(SpecError, match="overflow or underflow"):
+            check(Gains(1e308, 1e308, 1e308, 1e308), PlantBounds(lambda_max=1e-308, phi=0))
+
+
 def test_check_missing_option_is_a_usage_error():
     res = run(["check", "--kp", "1"])
     assert res.exit_code == 2
