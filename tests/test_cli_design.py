@@ -161,6 +161,7 @@ def test_repair_with_problem_file_text():
     res = run(["repair", POINT, *BAD, "--robustness", "1.2"])
     assert res.exit_code == 0, res.output
     assert "NOT certified" in res.stdout and "distance (l1" in res.stdout
+    assert "statuses: " in res.stdout and "optimal x" in res.stdout
 
 
 @pytest.mark.parametrize(

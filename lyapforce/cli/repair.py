@@ -58,8 +58,16 @@ def render_repair(res: RepairResult) -> str:
         f"certified at ρ = {_g(res.rho)} 1/s for λ_M, Φ x {_g(res.robustness_required)}",
         f"new margins: μ = {_g(m.dissipation)} (mixed units), μ_s = {_g(m.dissipation_scaled)} N·s/m, "
         f"γ* = {_g(m.robustness)}",
-        f"solver: {res.stats.solver}, {res.stats.solves} SDPs, wall {res.stats.wall_time:.3g} s",
+        f"solver: {res.stats.solver}, {res.stats.solves} SDPs, wall {res.stats.wall_time:.3g} s"
+        + (
+            "; statuses: " + ", ".join(f"{k} x{v}" for k, v in res.stats.status_counts.items())
+            if res.stats.status_counts
+            else ""
+        ),
     ]
+    if res.inaccurate:
+        lines.append("WARNING: the repair rests on inaccurate or unresolved solves (it is still certified):")
+    lines += [f"  note: {n}" for n in res.stats.notes]
     return "\n".join(lines)
 
 
