@@ -11,9 +11,13 @@ coefficients, lambdified in ρ, λ_M, Φ, β, become Parameter values.
 
 Every LMI carries a relative margin, ``M ⪰ ε · Diag(M)`` with ε =
 :data:`~lyapforce.tolerances.SYNTHESIS_LMI_MARGIN` (invariant under diagonal rescaling, so
-independent of units), which leaves the numeric certificate room. Whatever the solver
-returns is then re-checked by :func:`lyapforce.conditions.check`; only a passing certificate
-is reported as certified.
+independent of units), which leaves the numeric certificate room: ``M ⪰ ε Diag(M)`` is
+exactly ``λ_min(D^-1/2 M D^-1/2) >= ε`` (D = diag(M)), and the numpy certificate asks the
+same scaled eigenvalue to be ``>= CERTIFICATE_EIG_RTOL`` (1e-9 ≪ ε = 1e-3), so a solution
+that meets the LMIs to the solver's accuracy passes it whatever the units or the spread of
+the entries. The LMIs at γλ_M, γΦ imply those at the nominal bounds (the scaled off-diagonal
+entries grow with λ_M and Φ). Whatever the solver returns is then re-checked by
+:func:`lyapforce.conditions.check`; only a passing certificate is reported as certified.
 
 Facts used (each tested in ``tests/test_synthesis.py``): (42) is the only condition that
 bounds ρ from below, (41) and (43) only bound it from above; with the margin, (42) with
