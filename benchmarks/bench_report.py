@@ -14,19 +14,10 @@ from __future__ import annotations
 
 import time
 
-from _row import Row
+from _row import Row, best_of
 
 #: The issue asks for the main job in "well under a minute or two".
 JOB_TARGET_S = 60.0
-
-
-def _best(fn, repeat: int) -> float:
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def rows() -> list[Row]:
@@ -47,9 +38,9 @@ def rows() -> list[Row]:
     stages = ", ".join(f"{name} {sec:.2g} s" for name, sec in job.timings)
 
     figures = report_figures(job)
-    t_fig = _best(lambda: report_figures(job), 2)
-    t_html = _best(lambda: render_html(job, figures=figures), 3)
-    t_pdf = _best(lambda: render_pdf(job, figures=figures), 3)
+    t_fig, _ = best_of(lambda: report_figures(job), 2)
+    t_html, _ = best_of(lambda: render_html(job, figures=figures), 3)
+    t_pdf, _ = best_of(lambda: render_pdf(job, figures=figures), 3)
     del quick
     return [
         Row(
