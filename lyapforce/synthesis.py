@@ -596,7 +596,9 @@ class GainChange:
     relative_change : float
         ``(after − before)/before``; for k_F that of ``k'_F = 1 + k_F``.
     changed : bool
-        ``|relative_change| > SYNTHESIS_ACTIVE_LIMIT_RTOL``.
+        ``after != before``. (A gain the solver moved by less than SYNTHESIS_ACTIVE_LIMIT_RTOL
+        is returned with its given value when that value lies within its limits, so it is
+        unchanged; one moved into its limits from just outside is changed, however little.)
     """
 
     name: str
@@ -1308,7 +1310,7 @@ def repair(
         )
     r = relative_changes(g0, g1)
     changes = tuple(
-        GainChange(n, getattr(g0, n), getattr(g1, n), float(ri), bool(abs(ri) > SYNTHESIS_ACTIVE_LIMIT_RTOL))
+        GainChange(n, getattr(g0, n), getattr(g1, n), float(ri), bool(getattr(g1, n) != getattr(g0, n)))
         for n, ri in zip(GAIN_NAMES, r, strict=True)
     )
     return RepairResult(

@@ -473,3 +473,13 @@ def test_infeasible_fixed_rho_names_design_rho_and_the_range_works(point_mass):
     assert lo < hi < 200.0
     r = syn.tune(p.bounds, p.limits, stiffness=p.environment, design=DesignSpec(1.0, rho=math.sqrt(lo * hi)))
     assert r.certified and r.rho == pytest.approx(math.sqrt(lo * hi), rel=1e-12)
+
+
+def test_repair_reports_a_tiny_move_into_the_limits_as_a_change():
+    """k_P 5e-6 above its max, certified: it is moved onto the max; the change table must say so
+    (changed means after != before, exactly), and the distance is that move."""
+    g = Gains(5000 * (1 + 5e-6), 300, 1, 5)
+    r = syn.repair(g, PlantBounds(6, 4, 1), LIM_A, stiffness=(5e3, 5e4))
+    changed = {c.name: c.changed for c in r.changes}
+    assert changed == {"kp": True, "kd": False, "kf": False, "ki": False}
+    assert r.distance == pytest.approx(5e-6 / (1 + 5e-6), rel=1e-9)
