@@ -8,8 +8,9 @@ of the module that owns them.
 from __future__ import annotations
 
 # --- certificates (conditions, synthesis) ---------------------------------------------
-#: A certificate matrix counts as positive definite when its smallest eigenvalue is
-#: at least this fraction of its largest absolute eigenvalue (numpy ``eigvalsh``).
+#: A certificate matrix M counts as positive definite when the smallest eigenvalue (numpy
+#: ``eigvalsh``) of its Jacobi-scaled form D^-1/2 M D^-1/2, D = diag(M) > 0, is at least this.
+#: The scaled matrix is unit-free, so the verdict does not depend on the units of the gains.
 CERTIFICATE_EIG_RTOL = 1e-9
 
 #: Primal feasibility tolerance requested from conic solvers (Clarabel, SCS).
@@ -119,10 +120,8 @@ SYNTHESIS_SOLVER_GAP_TOL = 1e-7
 ATTRACTION_RHO_EDGE = 1e-3
 
 # --- conditions (certificate verdict) -----------------------------------------------------
-# Note: lyapforce.conditions applies CERTIFICATE_EIG_RTOL to the Jacobi-scaled matrix
-# D^-1/2 M D^-1/2 (D = diag(M); unit-free, eigenvalues in [0, n]): a block passes when that
-# matrix's smallest eigenvalue is >= CERTIFICATE_EIG_RTOL. The design margin
-# SYNTHESIS_LMI_MARGIN (M ⪰ ε Diag M, i.e. that eigenvalue >= ε) therefore implies it.
+# The design margin SYNTHESIS_LMI_MARGIN (M ⪰ ε Diag M, i.e. a scaled eigenvalue >= ε)
+# implies the certificate test with CERTIFICATE_EIG_RTOL above.
 
 # --- synthesis (diagnosis of infeasible designs) ----------------------------------------
 #: When a design is infeasible, it is re-solved with this (much smaller) LMI margin: if that
