@@ -961,6 +961,15 @@ def _region_stage(problem: Problem, pb: PlantBounds, gains: Gains, settings: Job
     )
 
 
+#: Said in a report when the full-compensation run does not converge.
+FULL_COMPENSATION_NOTE = (
+    "The full-compensation run did not converge. Its gains were designed and certified for the "
+    "paper's law (16) only. Under (9)+(11) with perfect compensation the normal loop is "
+    "m_d s^3 + k_D s^2 + (k_P + k_F k) s + k_I k (from (10), (11), (6)), stable only if "
+    "k_D (k_P + k_F k) > m_d k_I k; under (16) it is beta s^3 + k_D s^2 + (k_P + (1 + k_F) k) s + k_I k, "
+    "where the contact force, not cancelled, adds k. With small k_F the first can fail where the second holds."
+)
+
 STAGES = ("bounds", "derivation", "design", "certificate", "simulations", "campaign", "region")
 
 
@@ -1018,6 +1027,8 @@ def run_job(
         runs = _timed(
             timings, "simulations", lambda: _runs_stage(sim_problem, design.gains, design.rho, settings, bar)
         )
+        if any(r.controller == "full" and not r.converged for r in runs):
+            notes.append(FULL_COMPENSATION_NOTE)
         campaign = _timed(
             timings, "campaign", lambda: _campaign_stage(sim_problem, design.gains, design.rho, settings),
         )
