@@ -79,6 +79,7 @@ __all__ = [
     "JobSettings",
     "run_job",
     "collect_versions",
+    "default_command",
 ]
 
 #: Distributions whose versions a report lists (import name in brackets where it differs).
@@ -615,8 +616,19 @@ def _stiffness(problem: Problem) -> tuple[float, float]:
 
 
 def default_command(source: str | None) -> str:
-    """The ``lyapforce report`` command line that reproduces a report of ``source``."""
-    arg = "" if source in (None, "built-in default") else f" {source}"
+    """The ``lyapforce report`` command line that reproduces a report of ``source``.
+
+    ``source`` is a problem file, ``"built-in default"`` (no file argument), or None when the
+    problem was built in Python (the file argument is then a placeholder).
+    """
+    import shlex
+
+    if source == "built-in default":
+        arg = ""
+    elif source is not None and source.endswith(".toml"):
+        arg = " " + shlex.quote(source)
+    else:
+        arg = " PROBLEM.toml"
     return f"lyapforce report{arg} --html report.html --pdf report.pdf"
 
 
@@ -994,7 +1006,7 @@ def run_job(
         grid — for tests and previews. Default: :data:`FULL`.
     source : str, optional
         Where the problem came from (a path, or ``"built-in default"``), shown in the
-        report; default ``problem.name``.
+        report; default: the problem's name, said to be built in Python.
     command : str, optional
         The command that reproduces the report; default a ``lyapforce report`` line.
 
@@ -1008,8 +1020,10 @@ def run_job(
         From any stage (bad problem, singular workspace, infeasible design, ...).
     """
     settings = QUICK if quick else FULL
+    if command is None:
+        command = default_command(source)
     if source is None:
-        source = problem.name
+        source = f"problem {problem.name!r} (built in Python)"
     notes: list[str] = []
     timings: list[tuple[str, float]] = []
     with progress_bar(len(STAGES) + 2, "main job", show=show_progress) as bar:
@@ -1038,7 +1052,7 @@ def run_job(
     return JobResult(
         problem=problem,
         source=source,
-        command=command if command is not None else default_command(source),
+        command=command,
         created=datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         quick=quick,
         versions=collect_versions(),

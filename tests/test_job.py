@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from lyapforce import tolerances
-from lyapforce.job import QUICK, JobResult, collect_versions, run_job
+from lyapforce.job import QUICK, JobResult, collect_versions, default_command, run_job
 from lyapforce.spec import load_problem, to_dict
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -168,3 +168,17 @@ def test_uncertified_gains_give_a_not_certified_report(tmp_path: Path):
     assert job.certificate.failures
     files = write_report_files(job, html=tmp_path / "r.html")
     assert "NOT CERTIFIED" in files.html.read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize(
+    ("source", "command"),
+    [
+        ("built-in default", "lyapforce report --html report.html --pdf report.pdf"),
+        ("examples/point_mass.toml", "lyapforce report examples/point_mass.toml --html report.html --pdf report.pdf"),
+        ("my dir/p.toml", "lyapforce report 'my dir/p.toml' --html report.html --pdf report.pdf"),
+        (None, "lyapforce report PROBLEM.toml --html report.html --pdf report.pdf"),
+    ],
+    ids=["default", "file", "quoted", "python-built"],
+)
+def test_default_command(source, command):
+    assert default_command(source) == command
