@@ -639,9 +639,12 @@ def _extremum(quantity: str, value: float | None, at: Any) -> Extremum | None:
     return Extremum(quantity=quantity, value=float(value), x=_vec(at.x), q=_vec(at.q))
 
 
-def _bounds_stage(problem: Problem, notes: list[str]) -> tuple[PlantBounds, BoundsSummary]:
-    """Stage 1: plant bounds (28), (37) via :func:`lyapforce.bounds.plant_bounds_for`."""
-    br: BoundsResult = plant_bounds_for(problem, show_progress=False)
+def _bounds_stage(
+    problem: Problem, notes: list[str], br: BoundsResult | None = None
+) -> tuple[PlantBounds, BoundsSummary]:
+    """Stage 1: plant bounds (28), (37) via :func:`lyapforce.bounds.plant_bounds_for` (or given)."""
+    if br is None:
+        br = plant_bounds_for(problem, show_progress=False)
     pb = br.to_plant_bounds()
     notes.extend(f"bounds: {n}" for n in br.notes)
     raw = problem.bounds is not None
@@ -715,8 +718,15 @@ def _sampled_text(v: SampledVerdict) -> str:
     )
 
 
-def _design_stage(problem: Problem, pb: PlantBounds, notes: list[str]) -> tuple[CheckResult, DesignSummary]:
-    """Stage 3: gains (tuned, or the problem's) and their check: window, slacks, margins."""
+def _design_stage(
+    problem: Problem, pb: PlantBounds, notes: list[str], designed: Any = None
+) -> tuple[CheckResult, DesignSummary]:
+    """Stage 3: gains (tuned, or the problem's) and their check: window, slacks, margins.
+
+    ``designed`` is a :class:`~lyapforce.synthesis.TuneResult` or
+    :class:`~lyapforce.sampled.SampledTuneResult` already computed for this problem and these
+    bounds (``lyapforce tune --report``); it is used instead of designing again.
+    """
     stiffness = _stiffness(problem)
     period = float(problem.simulation.sample_period)
     constraint = SamplePeriodConstraint.from_problem(problem, pb) if period > 0 else None
@@ -734,9 +744,15 @@ def _design_stage(problem: Problem, pb: PlantBounds, notes: list[str]) -> tuple[
     else:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            if constraint is not None:
+            if designed is not None and not hasattr(designed, "tune"):
+                tuned = designed
+                if constraint is not None:
+                    sampled_text = _sampled_text(constraint.verdict(tuned.gains))
+            elif constraint is not None:
                 # As `lyapforce tune` does: the controller's period T is a design constraint.
-                st = tune_sampled(pb, problem.limits, stiffness=stiffness, design=problem.design, constraint=constraint)
+                st = designed if designed is not None else tune_sampled(
+                    pb, problem.limits, stiffness=stiffness, design=problem.design, constraint=constraint
+                )
                 tuned = st.tune
                 sampled_text = _sampled_text(st.verdict)
                 if st.rounds > 1:
@@ -992,6 +1008,8 @@ def run_job(
     quick: bool = False,
     source: str | None = None,
     command: str | None = None,
+    bounds_result: BoundsResult | None = None,
+    designed: Any = None,
 ) -> JobResult:
     """Run the main job on a problem and return everything its report shows.
 
@@ -1009,6 +1027,13 @@ def run_job(
         report; default: the problem's name, said to be built in Python.
     command : str, optional
         The command that reproduces the report; default a ``lyapforce report`` line.
+    bounds_result : BoundsResult, optional
+        Bounds already computed for ``problem`` (:func:`lyapforce.bounds.plant_bounds_for`);
+        default: computed here.
+    designed : TuneResult or SampledTuneResult, optional
+        A design already computed for ``problem`` with those bounds (``lyapforce tune
+        --report``); default: designed here as ``lyapforce tune`` does. Ignored when the
+        problem gives its gains.
 
     Returns
     -------
@@ -1027,11 +1052,11 @@ def run_job(
     notes: list[str] = []
     timings: list[tuple[str, float]] = []
     with progress_bar(len(STAGES) + 2, "main job", show=show_progress) as bar:
-        pb, bounds = _timed(timings, "bounds", lambda: _bounds_stage(problem, notes))
+        pb, bounds = _timed(timings, "bounds", lambda: _bounds_stage(problem, notes, bounds_result))
         bar.advance()
         derivation = _timed(timings, "derivation", _derivation_stage)
         bar.advance()
-        chk, design = _timed(timings, "design", lambda: _design_stage(problem, pb, notes))
+        chk, design = _timed(timings, "design", lambda: _design_stage(problem, pb, notes, designed))
         bar.advance()
         certificate = _timed(timings, "certificate", lambda: _certificate_stage(chk))
         bar.advance()

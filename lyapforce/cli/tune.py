@@ -18,7 +18,7 @@ from ..spec import PlantBounds, Problem, to_dict
 from ..synthesis import TuneResult, tune
 from ._common import emit_json, guarded, load_problem_arg
 
-__all__ = ["register", "TuneRun", "problem_bounds", "tune_problem", "render_tune", "tune_command"]
+__all__ = ["register", "TuneRun", "problem_bounds", "tune_problem", "render_tune", "tune_command", "write_tune_report"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -37,6 +37,8 @@ class TuneRun:
         The design.
     sampled : SampledTuneResult or None
         The sampled-data verdict at T when the period was a constraint.
+    bounds_result : BoundsResult or None
+        The full bound search (where the extremes occur), reused by ``--report``.
     """
 
     problem: Problem
@@ -44,6 +46,7 @@ class TuneRun:
     bounds_kind: str
     result: TuneResult
     sampled: Any = None
+    bounds_result: Any = None
 
 
 def problem_bounds(problem: Problem, *, show_progress: bool | None = None) -> tuple[PlantBounds, str]:
@@ -94,7 +97,13 @@ def tune_problem(
     -------
     TuneRun
     """
-    bounds, kind = problem_bounds(problem, show_progress=show_progress)
+    from ..bounds import plant_bounds_for
+
+    bounds_result = plant_bounds_for(problem, show_progress=show_progress)
+    if problem.bounds is not None:
+        bounds, kind = problem.bounds, "given"
+    else:
+        bounds, kind = bounds_result.to_plant_bounds(), str(bounds_result.kind)
     if problem.simulation.sample_period > 0 and sample_period:
         # Issue 7: the controller's period T (simulation.sample_period) as a design constraint.
         from ..sampled import SamplePeriodConstraint, tune_sampled
@@ -104,9 +113,10 @@ def tune_problem(
             bounds, problem.limits, stiffness=problem.environment, design=problem.design,
             constraint=constraint, solver=solver,
         )
-        return TuneRun(problem=problem, bounds=bounds, bounds_kind=kind, result=st.tune, sampled=st)
+        return TuneRun(problem=problem, bounds=bounds, bounds_kind=kind, result=st.tune, sampled=st,
+                       bounds_result=bounds_result)
     res = tune(bounds, problem.limits, stiffness=problem.environment, design=problem.design, solver=solver)
-    return TuneRun(problem=problem, bounds=bounds, bounds_kind=kind, result=res)
+    return TuneRun(problem=problem, bounds=bounds, bounds_kind=kind, result=res, bounds_result=bounds_result)
 
 
 def _g(v: float) -> str:
@@ -200,8 +210,13 @@ def tune_command(
     continuous: bool = typer.Option(
         False, "--continuous", help="Ignore simulation.sample_period: design for continuous time."
     ),
+    report: Path | None = typer.Option(  # noqa: B008 - typer idiom
+        None, "--report", help="Also run the main job and write DIR/report.html and DIR/report.pdf."
+    ),
 ) -> None:
     """Design certified gains: maximise the force-loop rate, then the dissipation margin."""
+    if report is not None:
+        _check_report_dir(report)
     problem = load_problem_arg(problem_file)
     run = tune_problem(problem, show_progress=False if quiet else None, solver=solver, sample_period=not continuous)
     if as_json:
@@ -229,6 +244,54 @@ def tune_command(
         )
     else:
         typer.echo(render_tune(run))
+    if report is not None:
+        files = write_tune_report(run, report, problem_file=problem_file, quiet=quiet)
+        # With --json, stdout holds only the JSON document: the paths go to stderr.
+        typer.echo(f"report written to {files.html} and {files.pdf}", err=as_json)
+
+
+def _check_report_dir(path: Path) -> None:
+    from ..errors import SpecError
+
+    if path.exists() and not path.is_dir():
+        raise SpecError("--report", f"{str(path)!r} is a file; give a folder for report.html and report.pdf.")
+    parent = path if path.exists() else path.parent
+    if not parent.exists():
+        raise SpecError("--report", f"folder {str(parent)!r} does not exist; create it or choose another path.")
+
+
+def write_tune_report(
+    run: TuneRun, out_dir: Path, *, problem_file: Path | None = None, quiet: bool = False, quick: bool = False
+):
+    """The main job on ``run``'s problem, reusing its bounds and design, written to ``out_dir``.
+
+    Parameters
+    ----------
+    run : TuneRun
+        The bounds and design of :func:`tune_problem` (not computed again).
+    out_dir : Path
+        Folder for ``report.html`` and ``report.pdf`` (created when missing).
+    problem_file : Path, optional
+        The problem file, for the reproducing command (None: the built-in default).
+    quiet : bool
+        No progress bar.
+    quick : bool
+        The job's quick mode (short simulations; previews and tests).
+
+    Returns
+    -------
+    ReportFiles
+    """
+    from ..job import run_job
+    from ..report import write_reports
+
+    source = "built-in default" if problem_file is None else str(problem_file)
+    command = "lyapforce tune" + ("" if problem_file is None else f" {problem_file}") + f" --report {out_dir}"
+    job = run_job(
+        run.problem, show_progress=False if quiet else None, quick=quick, source=source, command=command,
+        bounds_result=run.bounds_result, designed=run.sampled if run.sampled is not None else run.result,
+    )
+    return write_reports(job, out_dir)
 
 
 def register(app: typer.Typer) -> None:
