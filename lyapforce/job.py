@@ -20,6 +20,11 @@ Stages of :func:`run_job`:
    contact scenario, the unplanned-contact scenario, and a small campaign over sampled
    uncertainty (:mod:`lyapforce.simulate`).
 6. **region** — the certified region in the (k_P, k_D) plane at the chosen k_F, k_I.
+7. **beyond** — beyond the paper (issue 7): the exact (Routh–Hurwitz) stable share of that
+   grid that (41)–(43) certify and the linearised verdict of the chosen gains
+   (:mod:`lyapforce.linear`); the polytopic Lyapunov SDP and its decay rate
+   (:mod:`lyapforce.polytopic`); the guaranteed region of attraction
+   (:mod:`lyapforce.attraction`); the largest sample period (:mod:`lyapforce.sampled`).
 
 Every sub-result is a small frozen dataclass of plain numbers, strings, tuples and
 arrays, so a :class:`JobResult` prints, compares field by field and serialises with
@@ -41,6 +46,7 @@ import numpy as np
 
 from . import __version__
 from ._progress import Progress, progress_bar
+from .attraction import region_of_attraction
 from .bounds import BoundsResult, plant_bounds_for
 from .campaign import Uncertainty, run_campaign
 from .conditions import (
@@ -51,10 +57,13 @@ from .conditions import (
     jacobi_scaled,
     linearized_decay_rate,
 )
+from .errors import LyapforceError
+from .linear import linearized_verdict, region_comparison
+from .polytopic import max_decay_rate
 from .robots import load_robot
-from .sampled import SampledVerdict, SamplePeriodConstraint, tune_sampled
+from .sampled import SampledVerdict, SamplePeriodConstraint, max_sample_period, tune_sampled
 from .simulate import SimulationResult, simulate
-from .spec import Gains, PlantBounds, Problem, RobotSpec
+from .spec import Gains, PlantBounds, Problem, RobotSpec, Workspace
 from .synthesis import tune
 
 T = TypeVar("T")
@@ -73,6 +82,7 @@ __all__ = [
     "RunSummary",
     "CampaignSummary",
     "RegionGrid",
+    "BeyondSummary",
     "JobResult",
     "QUICK",
     "FULL",
@@ -476,6 +486,106 @@ class RegionGrid:
 
 
 @dataclass(frozen=True)
+class BeyondSummary:
+    """Beyond the paper (issue 7): how conservative (41)–(43) are and what more is certified.
+
+    Every number is computed by the finished modules :mod:`lyapforce.linear`,
+    :mod:`lyapforce.polytopic`, :mod:`lyapforce.attraction` and :mod:`lyapforce.sampled`;
+    a part that could not be computed is None and says why in ``notes``.
+
+    Parameters
+    ----------
+    grid_points : int
+        Points of the (k_P, k_D) grid of the region stage (at the chosen k_F, k_I).
+    stable_count : int
+        Grid points where the linearised loop is stable for every B = βI, β <= λ_M,
+        k <= k_max (Routh–Hurwitz on the characteristic polynomial, exact).
+    certified_count, certified_linear_count : int
+        Grid points that (41)–(43) certify with the bounds' Φ, and with Φ = 0.
+    certified_share, certified_linear_share : float
+        The share of the stable points that (41)–(43) certify, with Φ and with Φ = 0, in [0, 1].
+    certified_unstable : int
+        Grid points certified but not stable (0: a certificate proves stability).
+    linearized_stable : bool
+        Eigenvalue verdict on the linearised loop (26)–(27) at the chosen gains, over B within
+        [λ_m, λ_M] and k within [k_min, k_max] (:func:`lyapforce.linear.linearized_verdict`).
+    max_real_part : float
+        Its largest real part of a pole, 1/s (negative when stable).
+    isotropic_exact : bool
+        The closed-form Routh–Hurwitz verdict for B = βI.
+    linearized_samples : int
+        (B, k) pairs whose poles were computed.
+    polytopic_certified : bool, optional
+        The parameter-dependent Lyapunov SDP over the isotropic inertia/stiffness box
+        certifies the chosen gains, re-checked in numpy (:func:`lyapforce.polytopic.max_decay_rate`).
+    polytopic_decay_rate : float, optional
+        The largest certified decay rate α (V̇ <= −2αV), 1/s.
+    polytopic_recheck_min_eig_p : float, optional
+        Re-check: smallest eigenvalue of P over its largest at the worst vertex (> 0).
+    polytopic_recheck_max_eig_lmi : float, optional
+        Re-check: largest eigenvalue of any vertex LMI over its largest magnitude (< 0).
+    polytopic_status : str
+        Solver status and the vertex set / Lyapunov family used.
+    polytopic_region : str
+        What was done about the SDP-certified gain region (:func:`lyapforce.polytopic.polytopic_region`).
+    e_max : float
+        Radius of the error ball ``||e|| <= e_max`` over which Φ (28) holds, m.
+    e_max_assumed : bool
+        The problem gives raw bounds and no workspace: ``e_max`` is the default of
+        ``workspace.e_max``.
+    roa_rho : float, optional
+        The ρ of the level set of V (29)–(30), 1/s.
+    roa_level : float, optional
+        c* = ½(k_P − ρ²λ_M)e_max², J.
+    guaranteed_error : float, optional
+        Largest ``||e(0)||`` at rest (ẋ(0) = 0) in any direction guaranteed to converge, m,
+        with the force integral of (16) starting at zero.
+    guaranteed_error_tangential : float, optional
+        The same for errors in the plane (nᵀe(0) = 0), m.
+    guaranteed_speed : float, optional
+        Largest ``||ẋ(0)||`` at ``e(0) = 0``, m/s.
+    sample_period : float
+        The controller's period T of the problem, s (0: continuous).
+    max_period : float, optional
+        Largest T keeping the sampled-data loop (zero-order hold) stable over the isotropic
+        (B, k) grid, s (:func:`lyapforce.sampled.max_sample_period`).
+    max_period_delay : float, optional
+        The same with a one-sample delay, s.
+    notes : tuple of str
+        Why a part is missing, and what each part assumes.
+    """
+
+    grid_points: int
+    stable_count: int
+    certified_count: int
+    certified_linear_count: int
+    certified_share: float
+    certified_linear_share: float
+    certified_unstable: int
+    linearized_stable: bool
+    max_real_part: float
+    isotropic_exact: bool
+    linearized_samples: int
+    polytopic_certified: bool | None
+    polytopic_decay_rate: float | None
+    polytopic_recheck_min_eig_p: float | None
+    polytopic_recheck_max_eig_lmi: float | None
+    polytopic_status: str
+    polytopic_region: str
+    e_max: float
+    e_max_assumed: bool
+    roa_rho: float | None
+    roa_level: float | None
+    guaranteed_error: float | None
+    guaranteed_error_tangential: float | None
+    guaranteed_speed: float | None
+    sample_period: float
+    max_period: float | None
+    max_period_delay: float | None
+    notes: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
 class JobResult:
     """Everything a stability report shows, computed by :func:`run_job`.
 
@@ -507,6 +617,8 @@ class JobResult:
         Stage 5: the campaign.
     region : RegionGrid, optional
         Stage 6.
+    beyond : BeyondSummary, optional
+        Stage 7: beyond the paper (issue 7).
     timings : tuple of (str, float)
         Wall time of each stage, s.
     notes : tuple of str
@@ -528,6 +640,7 @@ class JobResult:
     runs: tuple[RunSummary, ...] = ()
     campaign: CampaignSummary | None = None
     region: RegionGrid | None = None
+    beyond: BeyondSummary | None = None
     timings: tuple[tuple[str, float], ...] = ()
     notes: tuple[str, ...] = field(default=())
     settings: JobSettings | None = None
@@ -550,6 +663,8 @@ class JobSettings:
         Grid points per axis of the certified-region picture.
     trace_points : int
         Samples kept of each trace for plotting.
+    decay_rtol : float
+        Relative width of the bisection bracket of the polytopic SDP's decay rate.
     """
 
     duration: float | None
@@ -557,10 +672,13 @@ class JobSettings:
     campaign_workers: int
     region_points: int
     trace_points: int
+    decay_rtol: float = 1e-3
 
 
 #: Quick mode: short simulations, a tiny campaign, a coarse region (tests, previews).
-QUICK = JobSettings(duration=1.0, campaign_runs=4, campaign_workers=0, region_points=41, trace_points=400)
+QUICK = JobSettings(
+    duration=1.0, campaign_runs=4, campaign_workers=0, region_points=41, trace_points=400, decay_rtol=1e-2
+)
 #: The full job (default).
 FULL = JobSettings(duration=None, campaign_runs=24, campaign_workers=2, region_points=121, trace_points=1000)
 
@@ -989,6 +1107,112 @@ def _region_stage(problem: Problem, pb: PlantBounds, gains: Gains, settings: Job
     )
 
 
+#: Why the job does not map the SDP-certified gain region (measured on the point-mass example).
+POLYTOPIC_REGION_SKIPPED = (
+    "not computed by the job: lyapforce.polytopic.polytopic_region solves one SDP per stable grid "
+    "point (about 0.2 s each; 6.7 s for a 9 × 9 grid of the point-mass example), far beyond the "
+    "job's time budget. Notebook 04 maps it."
+)
+
+
+def _raw_e_max() -> float:
+    """The default ``workspace.e_max`` of :class:`lyapforce.spec.Workspace`, m."""
+    return float(next(f.default for f in dataclasses.fields(Workspace) if f.name == "e_max"))
+
+
+def _beyond_stage(
+    problem: Problem, pb: PlantBounds, gains: Gains, region: RegionGrid, settings: JobSettings
+) -> BeyondSummary:
+    """Stage 7: beyond the paper (issue 7), each part from its finished module.
+
+    1. exact against certified on the region's (k_P, k_D) grid
+       (:func:`lyapforce.linear.region_comparison`) and the linearised verdict of the gains;
+    2. the polytopic Lyapunov SDP's largest decay rate (:func:`lyapforce.polytopic.max_decay_rate`);
+    3. the region of attraction (:func:`lyapforce.attraction.region_of_attraction`), the force
+       integral of (16) starting at zero;
+    4. the largest sample period without and with a one-sample delay
+       (:func:`lyapforce.sampled.max_sample_period`).
+    """
+    env = problem.environment
+    notes: list[str] = []
+    rc = region_comparison(pb, env, gains.kf, gains.ki, region.kp, region.kd)
+    lv = linearized_verdict(gains, pb, env)
+    if lv.lambda_min_assumed:
+        notes.append("linearised verdict: λ_m not given; a fraction of λ_M was assumed.")
+
+    poly_ok: bool | None = None
+    alpha = min_p = max_lmi = None
+    status = ""
+    try:
+        pc = max_decay_rate(gains, pb, env, rtol=settings.decay_rtol)
+    except LyapforceError as exc:
+        notes.append(f"polytopic SDP: {exc}")
+        status = "failed"
+    else:
+        poly_ok = bool(pc.certified)
+        alpha = _opt_float(pc.alpha) if pc.certified else None
+        min_p = _opt_float(pc.recheck_min_eig_P) if pc.certified else None
+        max_lmi = _opt_float(pc.recheck_max_eig_lmi) if pc.certified else None
+        status = (
+            f"{pc.solver} {pc.status}; {pc.lyapunov}-dependent P over the {pc.vertices} "
+            f"inertia/stiffness box ({pc.n_constraints} vertex LMIs)"
+        )
+
+    ws = problem.workspace
+    assumed = ws is None
+    e_max = _raw_e_max() if ws is None else float(ws.e_max)
+    if assumed:
+        notes.append(
+            f"region of attraction: the problem gives raw bounds and no [workspace]; Φ is taken to "
+            f"hold over ‖e‖ ≤ e_max = {e_max:g} m (the default of workspace.e_max)."
+        )
+    roa = None
+    try:
+        roa = region_of_attraction(gains, pb, env, e_max, task=problem.task)
+    except LyapforceError as exc:
+        notes.append(f"region of attraction: {exc}")
+
+    period = float(problem.simulation.sample_period)
+    limits: list[float | None] = []
+    for delay in (False, True):
+        try:
+            limits.append(_opt_float(max_sample_period(gains, pb, env, delay=delay).max_period))
+        except LyapforceError as exc:
+            notes.append(f"largest sample period (delay={delay}): {exc}")
+            limits.append(None)
+
+    return BeyondSummary(
+        grid_points=len(rc.kp) * len(rc.kd),
+        stable_count=int(rc.stable_count),
+        certified_count=int(rc.certified_count),
+        certified_linear_count=int(rc.certified_linear_count),
+        certified_share=float(rc.certified_share),
+        certified_linear_share=float(rc.certified_linear_share),
+        certified_unstable=int(rc.certified_unstable),
+        linearized_stable=bool(lv.stable),
+        max_real_part=float(lv.max_real_part),
+        isotropic_exact=bool(lv.isotropic_exact),
+        linearized_samples=int(lv.samples),
+        polytopic_certified=poly_ok,
+        polytopic_decay_rate=alpha,
+        polytopic_recheck_min_eig_p=min_p,
+        polytopic_recheck_max_eig_lmi=max_lmi,
+        polytopic_status=status,
+        polytopic_region=POLYTOPIC_REGION_SKIPPED,
+        e_max=e_max,
+        e_max_assumed=assumed,
+        roa_rho=None if roa is None else float(roa.rho),
+        roa_level=None if roa is None else float(roa.level),
+        guaranteed_error=None if roa is None else float(roa.guaranteed_error),
+        guaranteed_error_tangential=None if roa is None else float(roa.guaranteed_error_tangential),
+        guaranteed_speed=None if roa is None else float(roa.guaranteed_speed),
+        sample_period=period,
+        max_period=limits[0],
+        max_period_delay=limits[1],
+        notes=tuple(notes),
+    )
+
+
 #: Said in a report when the full-compensation run does not converge.
 FULL_COMPENSATION_NOTE = (
     "The full-compensation run did not converge. Its gains were designed and certified for the "
@@ -998,7 +1222,7 @@ FULL_COMPENSATION_NOTE = (
     "where the contact force, not cancelled, adds k. With small k_F the first can fail where the second holds."
 )
 
-STAGES = ("bounds", "derivation", "design", "certificate", "simulations", "campaign", "region")
+STAGES = ("bounds", "derivation", "design", "certificate", "simulations", "campaign", "region", "beyond")
 
 
 def run_job(
@@ -1074,6 +1298,10 @@ def run_job(
         bar.advance()
         region = _timed(timings, "region", lambda: _region_stage(problem, pb, design.gains, settings))
         bar.advance()
+        beyond = _timed(
+            timings, "beyond", lambda: _beyond_stage(problem, pb, design.gains, region, settings)
+        )
+        bar.advance()
     return JobResult(
         problem=problem,
         source=source,
@@ -1088,6 +1316,7 @@ def run_job(
         runs=runs,
         campaign=campaign,
         region=region,
+        beyond=beyond,
         timings=tuple(timings),
         notes=tuple(notes),
         settings=settings,

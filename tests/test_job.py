@@ -24,6 +24,24 @@ POINT_MASS = ROOT / "examples" / "point_mass.toml"
 REL_TOL = 1e-9
 
 
+def _hurwitz(kp, kd, kf, ki, lam_max, k_max):
+    """Routh-Hurwitz of the normal channel β s³ + k_D s² + (k_P + (1+k_F) k) s + k_I k at β = λ_M,
+    k = k_max, typed here from the characteristic polynomial (the independent reference)."""
+    return kd * (kp + (1.0 + kf) * k_max) > lam_max * ki * k_max
+
+
+def _f0(g, beta, k, n):
+    """The linearised closed loop (27) on z = (ẋ, e, s_n) for B = βI, typed from COMMON.md."""
+    eye = np.eye(3)
+    F = np.zeros((7, 7))
+    F[:3, :3] = -g.kd * eye / beta
+    F[:3, 3:6] = (g.kp * eye + (1.0 + g.kf) * k * np.outer(n, n)) / beta
+    F[:3, 6] = g.ki * k * n / beta
+    F[3:6, :3] = -eye
+    F[6, 3:6] = n
+    return F
+
+
 def _window(kp, kd, kf, ki, lam_max, phi):
     """ρ window of (41)-(43), typed from COMMON.md on purpose (the independent reference)."""
     lo = ki / (1.0 + kf)
@@ -40,7 +58,7 @@ def test_result_is_json_serialisable(job: JobResult):
     text = json.dumps(to_dict(job), allow_nan=False)
     back = json.loads(text)
     assert back["problem"]["name"] == "point-mass"
-    assert set(back) >= {"bounds", "derivation", "design", "certificate", "runs", "campaign", "region"}
+    assert set(back) >= {"bounds", "derivation", "design", "certificate", "runs", "campaign", "region", "beyond"}
 
 
 def test_bounds_are_the_problem_s(job: JobResult):
@@ -139,6 +157,93 @@ def test_region_grid_matches_the_window(job: JobResult):
     assert r.chosen == (job.design.gains.kp, job.design.gains.kd)
 
 
+def test_beyond_exact_against_certified(job: JobResult):
+    """The certified share equals an independent count on the region's grid.
+
+    Counted twice: with ``lyapforce.linear``'s vectorised functions, and with the
+    Routh-Hurwitz condition and the ρ window typed in this file (points within a relative
+    1e-6 of either boundary are left out of the second count).
+    """
+    from lyapforce import linear
+
+    b, r, env = job.beyond, job.region, job.problem.environment
+    assert b is not None and r is not None
+    lM, phi, k_max = job.bounds.lambda_max, job.bounds.phi, env.stiffness_max
+    KP, KD = np.meshgrid(r.kp, r.kd)
+    stable = linear.isotropic_stable(KP, KD, r.kf, r.ki, lM, k_max)
+    cert = linear.paper_certified(KP, KD, r.kf, r.ki, lM, phi)
+    cert0 = linear.paper_certified(KP, KD, r.kf, r.ki, lM, 0.0)
+    assert b.grid_points == KP.size
+    assert b.stable_count == stable.sum() > 0
+    assert (b.certified_count, b.certified_linear_count) == (cert.sum(), cert0.sum())
+    assert 0.0 <= b.certified_share <= b.certified_linear_share <= 1.0
+    assert 0.0 < b.certified_share < 1.0  # the paper gives some, not all, of the stable set away
+    assert b.certified_share == pytest.approx((cert & stable).sum() / stable.sum(), rel=REL_TOL)
+    assert b.certified_linear_share == pytest.approx((cert0 & stable).sum() / stable.sum(), rel=REL_TOL)
+    assert b.certified_unstable == 0
+    # Hand-typed: the same counts up to boundary points.
+    margin = KD * (KP + (1.0 + r.kf) * k_max) / (lM * r.ki * k_max) - 1.0
+    lo, hi = _window(KP, KD, r.kf, r.ki, lM, phi)
+    clear = (np.abs(margin) > 1e-6) & (np.abs(hi - lo) > 1e-6 * hi)
+    np.testing.assert_array_equal(stable[clear], _hurwitz(KP, KD, r.kf, r.ki, lM, k_max)[clear])
+    np.testing.assert_array_equal(cert[clear], (hi > lo)[clear])
+
+
+def test_beyond_linearized_verdict_and_polytopic_certificate(job: JobResult):
+    """The chosen gains: stable poles, and an SDP decay rate no faster than the slowest pole."""
+    b, env, g = job.beyond, job.problem.environment, job.design.gains
+    assert b is not None
+    n = np.asarray(env.normal, dtype=float) / np.linalg.norm(env.normal)
+    lm, lM = job.bounds.lambda_min, job.bounds.lambda_max
+    vertex_rates = [
+        -np.max(np.linalg.eigvals(_f0(g, beta, k, n)).real)
+        for beta in (lm, lM)
+        for k in (env.stiffness_min, env.stiffness_max)
+    ]
+    assert b.linearized_stable and b.isotropic_exact and b.max_real_part < 0
+    # The verdict's worst case covers these vertices (and more).
+    assert b.max_real_part >= -min(vertex_rates) * (1 + 1e-9)
+    assert b.polytopic_certified
+    assert 0.0 < b.polytopic_decay_rate <= min(vertex_rates) * (1 + 1e-6)
+    assert b.polytopic_recheck_min_eig_p > 0 and b.polytopic_recheck_max_eig_lmi < 0
+    assert "isotropic" in b.polytopic_status
+    assert b.polytopic_region.startswith("not computed by the job")
+
+
+def test_beyond_region_of_attraction_matches_attraction(job: JobResult):
+    """Positive, ordered, inside e_max, and what lyapforce.attraction gives when called directly."""
+    from lyapforce.attraction import region_of_attraction
+    from lyapforce.spec import PlantBounds
+
+    b, p, g = job.beyond, job.problem, job.design.gains
+    assert b is not None and b.e_max_assumed and b.e_max == 0.05  # raw bounds: default e_max
+    pb = PlantBounds(lambda_max=job.bounds.lambda_max, phi=job.bounds.phi, lambda_min=job.bounds.lambda_min)
+    roa = region_of_attraction(g, pb, p.environment, b.e_max, task=p.task)
+    assert 0.0 < b.guaranteed_error <= b.guaranteed_error_tangential <= b.e_max
+    assert b.guaranteed_speed > 0.0
+    assert b.guaranteed_error == pytest.approx(roa.guaranteed_error, rel=REL_TOL)
+    assert b.guaranteed_error_tangential == pytest.approx(roa.guaranteed_error_tangential, rel=REL_TOL)
+    assert b.guaranteed_speed == pytest.approx(roa.guaranteed_speed, rel=REL_TOL)
+    # The level c* = ½(k_P − ρ²λ_M) e_max², typed here, at the reported ρ.
+    lM = job.bounds.lambda_max
+    assert b.roa_level == pytest.approx(0.5 * (g.kp - b.roa_rho**2 * lM) * b.e_max**2, rel=REL_TOL)
+
+
+def test_beyond_largest_sample_period(job: JobResult):
+    """Stable just inside each limit, unstable just outside; the delay costs period."""
+    from lyapforce.sampled import sampled_verdict
+    from lyapforce.spec import PlantBounds
+
+    b, env, g = job.beyond, job.problem.environment, job.design.gains
+    assert b is not None and b.sample_period == job.problem.simulation.sample_period
+    assert 0.0 < b.max_period_delay < b.max_period
+    assert b.sample_period < b.max_period_delay  # the design met its 1 kHz constraint, with room
+    pb = PlantBounds(lambda_max=job.bounds.lambda_max, phi=job.bounds.phi, lambda_min=job.bounds.lambda_min)
+    for limit, delay in ((b.max_period, False), (b.max_period_delay, True)):
+        assert sampled_verdict(g, pb, env, 0.99 * limit, delay=delay).stable
+        assert not sampled_verdict(g, pb, env, 1.02 * limit, delay=delay).stable
+
+
 def test_versions_and_command(job: JobResult):
     names = dict(job.versions)
     for pkg in ("lyapforce", "cvxpy", "clarabel", "pin", "numpy", "sympy"):
@@ -146,7 +251,7 @@ def test_versions_and_command(job: JobResult):
     assert job.command.startswith("lyapforce report examples/point_mass.toml")
     assert dict(collect_versions(("no-such-package-xyz",)))["no-such-package-xyz"] == "not installed"
     assert [s for s, _ in job.timings] == [
-        "bounds", "derivation", "design", "certificate", "simulations", "campaign", "region"
+        "bounds", "derivation", "design", "certificate", "simulations", "campaign", "region", "beyond"
     ]
 
 
@@ -166,6 +271,10 @@ def test_uncertified_gains_give_a_not_certified_report(tmp_path: Path):
     assert not job.design.certified and not job.certificate.verified
     assert job.design.rho_interval is None
     assert job.certificate.failures
+    # Beyond the paper: no ρ window, so V gives no region of attraction, and the report says why.
+    b = job.beyond
+    assert b is not None and b.guaranteed_error is None and b.roa_rho is None
+    assert any(n.startswith("region of attraction: No ρ satisfies") for n in b.notes)
     files = write_report_files(job, html=tmp_path / "r.html")
     assert "NOT CERTIFIED" in files.html.read_text(encoding="utf-8")
 
