@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from lyapforce.job import (
+    BeyondSummary,
     BoundsSummary,
     CampaignSummary,
     CertificateSummary,
@@ -129,9 +130,61 @@ def synthetic_job(name: str = "point-mass", description: str = "a test problem")
             chosen=(2345.6, 312.25),
             limits=(50.0, 4000.0, 5.0, 400.0),
         ),
+        beyond=synthetic_beyond(name),
         timings=(("bounds", 0.01), ("design", 0.2)),
         notes=("a note",),
     )
+
+
+def synthetic_beyond(name: str = "") -> BeyondSummary:
+    """Made-up results beyond the paper, with distinctive digits; a note carries ``name``."""
+    return BeyondSummary(
+        grid_points=31 * 29,
+        stable_count=640,
+        certified_count=120,
+        certified_linear_count=160,
+        certified_share=0.184,
+        certified_linear_share=0.25,
+        certified_unstable=0,
+        linearized_stable=True,
+        max_real_part=-7.125,
+        isotropic_exact=True,
+        linearized_samples=255,
+        polytopic_certified=True,
+        polytopic_decay_rate=6.875,
+        polytopic_recheck_min_eig_p=0.003125,
+        polytopic_recheck_max_eig_lmi=-4.5e-5,
+        polytopic_status="CLARABEL optimal; parameter-dependent P over the isotropic box",
+        polytopic_region="not computed by the job (too slow)",
+        e_max=0.05,
+        e_max_assumed=True,
+        roa_rho=16.25,
+        roa_level=3.125,
+        guaranteed_error=0.0125,
+        guaranteed_error_tangential=0.03625,
+        guaranteed_speed=0.9375,
+        sample_period=0.001,
+        max_period=0.009125,
+        max_period_delay=0.003875,
+        notes=(f"region of attraction for {name}",),
+    )
+
+
+#: Values of :func:`synthetic_beyond` and how the report prints them.
+BEYOND_PRINTED = (
+    "18.4 %",  # certified share, with Φ
+    "25 %",  # with Φ = 0
+    "640 points",
+    "120 points: 18.4 % of the stable set",
+    f"{MINUS}7.125",  # largest real part
+    "6.875",  # SDP decay rate
+    "0.003125",
+    "0.0125",  # guaranteed ‖e(0)‖, any direction
+    "0.03625",
+    "0.9375",
+    "0.009125",  # largest T
+    "0.003875",  # with a delay
+)
 
 
 class _Collector(HTMLParser):
@@ -296,7 +349,22 @@ def test_html_escapes_user_strings(hostile_job: JobResult):
     assert "<script>alert(1)</script>" not in html
     assert "&lt;script&gt;alert(1)&lt;/script&gt;" in html
     assert "<b>tags</b>" not in html
-    assert HOSTILE in p.title  # the parser decodes the escapes back to the literal name
+    assert HOSTILE in p.title
+    # The beyond section's notes are escaped too (the synthetic note quotes the name).
+    assert "region of attraction for &lt;script&gt;" in html  # the parser decodes the escapes back to the literal name
+
+
+def test_html_beyond_section_has_the_numbers(html: str):
+    p = _parse(html)
+    for tid in ("beyond-share", "beyond-exact", "beyond-polytopic", "beyond-roa", "beyond-sampled"):
+        assert tid in p.ids, f"{tid} missing"
+    section = html[html.index('<section id="beyond">'):html.index('<section id="reproduce">')]
+    assert "9. Beyond the paper" in section
+    for text in BEYOND_PRINTED:
+        assert text in section, f"{text!r} missing from the HTML section"
+    assert '<strong id="beyond-share">18.4 %</strong>' in section
+    assert "assumed: the problem gives raw bounds" in section
+    assert "not computed by the job (too slow)" in section
 
 
 # --------------------------------------------------------------------------- PDF
@@ -314,6 +382,11 @@ def test_pdf_has_sections_and_numbers(pdf: bytes, job: JobResult):
         assert label in text
     # typst swallows a ';' right after an embedded expression unless it is escaped.
     assert "tuned by lyapforce.synthesis.tune; certified" in text
+    flat = re.sub(r"\s+", " ", text)
+    section = flat[flat.rindex("Beyond the paper"):flat.rindex("Versions and reproduction")]
+    for printed in BEYOND_PRINTED:
+        assert printed in section, f"{printed!r} missing from the PDF section"
+    assert "largest certified decay rate α, dV/dt ≤ −2αV (1/s) 6.875" in section
 
 
 def test_pdf_takes_user_strings_as_text(hostile_job: JobResult):
@@ -342,11 +415,14 @@ def test_write_reports(tmp_path: Path, job: JobResult):
 
 
 def test_report_without_campaign_or_region(job: JobResult):
-    bare = dataclasses.replace(job, campaign=None, region=None, runs=())
+    bare = dataclasses.replace(job, campaign=None, region=None, runs=(), beyond=None)
     html = render_html(bare)
     assert "No campaign was run." in html
     assert "The region was not computed." in html
-    assert "No campaign was run." in _pdf_text(render_pdf(bare))
+    assert "The analyses beyond the paper were not computed." in html
+    text = _pdf_text(render_pdf(bare))
+    assert "No campaign was run." in text
+    assert "The analyses beyond the paper were not computed." in text
 
 
 # --------------------------------------------------------------------------- end to end
@@ -385,6 +461,9 @@ def test_cli_report_end_to_end(cli_reports: tuple[Path, Path, Path]):
     text = _pdf_text(pdf_path.read_bytes())
     for key, value in gains.items():
         assert value in text, f"{key} = {value} missing from the PDF"
+    # So is the real job's certified share of the stable grid (section "Beyond the paper").
+    share = re.search(r'id="beyond-share">([^<]+)<', html).group(1)
+    assert share.endswith(" %") and f"certify {share} of it" in re.sub(r"\s+", " ", text)
     flat = re.sub(r"\s+", " ", text)
     assert '<script>alert(1)</script> #panic("x")]' in flat
     assert "</p><img src=x onerror=alert(2)>" in flat

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..job import JobResult, RunSummary
+from ..job import BeyondSummary, JobResult, RunSummary
 from ._format import fmt, fmt_interval, fmt_vec
 
 __all__ = ["SECTIONS", "build_context", "sym"]
@@ -24,6 +24,7 @@ SECTIONS: tuple[tuple[str, str], ...] = (
     ("certificate", "Certificate"),
     ("simulations", "Simulations"),
     ("region", "Certified region"),
+    ("beyond", "Beyond the paper"),
     ("reproduce", "Versions and reproduction"),
 )
 
@@ -191,6 +192,60 @@ def _metric_table(runs: tuple[RunSummary, ...]) -> dict[str, Any]:
     return {"columns": columns, "rows": rows}
 
 
+def _share(count: int, share: float) -> str:
+    return f"{count} points: {fmt(100.0 * share, 3)} % of the stable set"
+
+
+def _beyond(job: JobResult) -> dict[str, Any] | None:
+    """Section "Beyond the paper" (issue 7): four groups of label/value rows, all formatted here."""
+    b: BeyondSummary | None = job.beyond
+    if b is None:
+        return None
+    r = job.region
+    grid = f"{b.grid_points} points" if r is None else f"{len(r.kp)} × {len(r.kd)} = {b.grid_points} points"
+    exact = [
+        {"label": "(k_P, k_D) grid of the certified region (section 8)", "value": grid},
+        {"label": "stable: Routh–Hurwitz, for every B = βI with β ≤ λ_M and k ≤ k_max (exact)", "value": f"{b.stable_count} points"},
+        {"label": f"certified by (41)–(43) with Φ = {fmt(job.bounds.phi)} kg", "value": _share(b.certified_count, b.certified_share)},
+        {"label": "certified by (41)–(43) with Φ = 0 (their verdict on the linearised loop)", "value": _share(b.certified_linear_count, b.certified_linear_share)},
+        {"label": "certified but not stable (must be 0)", "value": str(b.certified_unstable)},
+        {"label": "linearised loop at the chosen gains, B in [λ_m, λ_M], k in [k_min, k_max]", "value": "stable" if b.linearized_stable else "UNSTABLE"},
+        {"label": f"largest real part of a pole, worst over {b.linearized_samples} (B, k) samples (1/s)", "value": fmt(b.max_real_part)},
+        {"label": "closed-form Routh–Hurwitz verdict for B = βI", "value": "stable" if b.isotropic_exact else "UNSTABLE"},
+    ]
+    polytopic = [
+        {"label": "chosen gains certified by the SDP (numpy re-check passed)", "value": fmt(b.polytopic_certified)},
+        {"label": "largest certified decay rate α, dV/dt ≤ −2αV (1/s)", "value": fmt(b.polytopic_decay_rate)},
+        {"label": "re-check: smallest eigenvalue of P over its largest, worst vertex (> 0)", "value": fmt(b.polytopic_recheck_min_eig_p)},
+        {"label": "re-check: largest eigenvalue of a vertex LMI over its largest magnitude (< 0)", "value": fmt(b.polytopic_recheck_max_eig_lmi)},
+        {"label": "solver and Lyapunov family", "value": b.polytopic_status or "—"},
+        {"label": "grid gains the SDP certifies that (41)–(43) do not", "value": b.polytopic_region},
+    ]
+    e_max = f"{fmt(b.e_max)} m" + (" (assumed: the problem gives raw bounds, no workspace)" if b.e_max_assumed else "")
+    roa = [
+        {"label": "error radius e_max over which Φ (28) holds", "value": e_max},
+        {"label": "ρ of the level set (1/s)", "value": fmt(b.roa_rho)},
+        {"label": "level c* = ½(k_P − ρ²λ_M) e_max² (J)", "value": fmt(b.roa_level)},
+        {"label": "guaranteed ‖e(0)‖ at rest, any direction (m)", "value": fmt(b.guaranteed_error)},
+        {"label": "guaranteed ‖e(0)‖ at rest, in the plane (m)", "value": fmt(b.guaranteed_error_tangential)},
+        {"label": "guaranteed ‖ẋ(0)‖ at zero error (m/s)", "value": fmt(b.guaranteed_speed)},
+    ]
+    sampled = [
+        {"label": "the controller's period T (s)", "value": "continuous (T = 0)" if b.sample_period == 0 else fmt(b.sample_period)},
+        {"label": "largest stable T, zero-order hold (s)", "value": fmt(b.max_period)},
+        {"label": "largest stable T, zero-order hold and a one-sample delay (s)", "value": fmt(b.max_period_delay)},
+    ]
+    return {
+        "exact": exact,
+        "polytopic": polytopic,
+        "roa": roa,
+        "sampled": sampled,
+        "share": f"{fmt(100.0 * b.certified_share, 3)} %",
+        "share_linear": f"{fmt(100.0 * b.certified_linear_share, 3)} %",
+        "notes": list(b.notes),
+    }
+
+
 def build_context(job: JobResult) -> dict[str, Any]:
     """Turn a job result into the report's view model.
 
@@ -254,6 +309,11 @@ def build_context(job: JobResult) -> dict[str, Any]:
     if job.campaign is not None:
         facts.append(
             {"label": "campaign", "value": f"{job.campaign.successes} of {job.campaign.runs} runs succeeded"}
+        )
+    beyond = _beyond(job)
+    if beyond is not None:
+        facts.append(
+            {"label": "share of the exactly stable (k_P, k_D) grid that (41)–(43) certify", "value": beyond["share"]}
         )
     return {
         "facts": facts,
@@ -334,6 +394,7 @@ def build_context(job: JobResult) -> dict[str, Any]:
             "campaign": campaign,
         },
         "region": region,
+        "beyond": beyond,
         "versions": [{"name": _PACKAGE_LABEL.get(n, n), "version": v} for n, v in job.versions],
         "timings": [{"stage": s, "seconds": fmt(t, 3)} for s, t in job.timings],
         "total_seconds": fmt(sum(t for _, t in job.timings), 3),

@@ -214,6 +214,35 @@ The arm with the designed gains, contact force from the unilateral plane (8). Th
   )
 ] else [The region was not computed.]
 
+= Beyond the paper
+#if d.beyond != none [
+  #let b = d.beyond
+  Conditions (41)–(43) are sufficient, not necessary. These results, computed by lyapforce (not in
+  the paper), measure how much they give away and what more can be certified.
+
+  *Exact stability against the certificate.* The linearised loop at the equilibrium (constant $B$,
+  no Coriolis term) has, for $B = beta I$, the normal characteristic polynomial
+  $beta s^3 + k_D s^2 + (k_P + (1 + k_F) k) s + k_I k$: Routh–Hurwitz gives its exact stable region.
+  (41)–(43) certify *#b.share* of it with $Phi$ and #b.share_linear with $Phi = 0$.
+  #kv(b.exact)
+
+  *A less conservative certificate.* A semidefinite program searches a quadratic Lyapunov function
+  of the linearised loop, holding at once at every vertex of the inertia/stiffness box, with the
+  largest decay rate $alpha$; every certificate is re-checked in numpy.
+  #kv(b.polytopic)
+
+  *Region of attraction.* $Phi$ bounds the inertia's derivative only for $norm(e) <= e_max$, so the
+  theorem holds only there. The largest level set of $V$ (29) inside that ball, worst case over $B$
+  and $k$, gives initial conditions guaranteed to converge (the force integral of (16) starting at zero).
+  #kv(b.roa)
+
+  *Digital implementation.* The sampled-data loop (zero-order hold, force integral by forward Euler,
+  plant discretised exactly) over the isotropic $(B, k)$ grid; stable while every spectral radius is
+  below 1.
+  #kv(b.sampled)
+  #for n in b.notes [- #n]
+] else [The analyses beyond the paper were not computed.]
+
 = Versions and reproduction
 Reproduce this report with:
 #block(fill: luma(245), inset: 6pt, width: 100%, raw(d.command, block: true))
