@@ -1110,8 +1110,8 @@ def _region_stage(problem: Problem, pb: PlantBounds, gains: Gains, settings: Job
 #: Why the job does not map the SDP-certified gain region (measured on the point-mass example).
 POLYTOPIC_REGION_SKIPPED = (
     "not computed by the job: lyapforce.polytopic.polytopic_region solves one SDP per stable grid "
-    "point (about 0.2 s each; 6.7 s for a 9 × 9 grid of the point-mass example), far beyond the "
-    "job's time budget. Notebook 04 maps it."
+    "point (0.1–0.2 s each: 5–7 s for a 9 × 9 grid of the point-mass example, 1.7 s for 5 × 5), "
+    "far beyond the job's time budget. Notebook 04 maps it."
 )
 
 
