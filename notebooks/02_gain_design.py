@@ -128,3 +128,39 @@ plot_certified_region(
     certified_region_grid(fix.gains.kf, fix.gains.ki, bounds, kp_range=(50, 4000), kd_range=(5, 400)),
     points={"given": (bad.kp, bad.kd), "repaired (γ ≥ 1.5)": (fix.gains.kp, fix.gains.kd)},
 )
+
+# %% [markdown]
+# ## 5. How conservative are (41)–(43)? (issue 7; more in notebook 04)
+# The linearised loop (27) at the equilibrium has an exact stable region (Routh–Hurwitz for
+# B = βI, eigenvalues otherwise). The share of it that the paper's conditions certify, on a
+# (k_P, k_D) grid at the tuned k_F, k_I:
+
+# %%
+import numpy as np
+
+from lyapforce.attraction import region_of_attraction
+from lyapforce.linear import region_comparison
+from lyapforce.polytopic import max_decay_rate
+from lyapforce.sampled import max_sample_period
+
+stiffness = (problem.environment.stiffness_min, problem.environment.stiffness_max)
+cmp = region_comparison(bounds, stiffness, g.kf, g.ki, np.geomspace(50, 4000, 40), np.geomspace(5, 400, 40))
+print(f"certified share of the stable grid: {cmp.certified_share:.1%} "
+      f"(with Φ = 0: {cmp.certified_linear_share:.1%}); certified but unstable points: {cmp.certified_unstable}")
+
+# %% [markdown]
+# A parameter-dependent quadratic Lyapunov function over the inertia/stiffness polytope,
+# found by an SDP and re-checked in numpy, certifies a decay rate for the tuned gains; the
+# region of attraction expresses the local result as guaranteed initial errors; the largest
+# controller period keeps the sampled-data loop stable.
+
+# %%
+cert = max_decay_rate(g, bounds, stiffness)
+print(f"polytopic certificate: certified {cert.certified}, decay rate α = {cert.alpha:.4g} 1/s ({cert.status})")
+roa = region_of_attraction(g, bounds, problem.environment, e_max=0.05, task=problem.task)
+print(f"guaranteed |e(0)| at rest: {1e3 * roa.guaranteed_error:.3g} mm "
+      f"(in the plane {1e3 * roa.guaranteed_error_tangential:.3g} mm); |xdot(0)| at zero error: "
+      f"{roa.guaranteed_speed:.3g} m/s")
+for delay in (False, True):
+    lim = max_sample_period(g, bounds, stiffness, delay=delay)
+    print(f"largest sample period{' with one-sample delay' if delay else ''}: {1e3 * lim.max_period:.3g} ms")
