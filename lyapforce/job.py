@@ -62,8 +62,8 @@ from .linear import linearized_verdict, region_comparison
 from .polytopic import max_decay_rate
 from .robots import load_robot
 from .sampled import SampledVerdict, SamplePeriodConstraint, max_sample_period, tune_sampled
-from .simulate import SimulationResult, simulate
-from .spec import Gains, PlantBounds, Problem, RobotSpec, Workspace
+from .simulate import SimulationResult, simulate, simulation_problem
+from .spec import Gains, PlantBounds, Problem, Workspace
 from .synthesis import tune
 
 T = TypeVar("T")
@@ -993,14 +993,11 @@ def _run_summary(res: SimulationResult, problem: Problem, points: int) -> RunSum
 
 
 def _simulation_problem(problem: Problem, notes: list[str]) -> Problem:
-    """The problem the simulations run on: raw-bounds problems use the analytic point model."""
-    if problem.robot is not None:
-        return problem
-    notes.append(
-        "The problem gives raw bounds and no [robot]: the simulations use the analytic point "
-        "model (robot.name = \"point\")."
-    )
-    return dataclasses.replace(problem, robot=RobotSpec(name="point"))
+    """The problem the simulations run on (:func:`lyapforce.simulate.simulation_problem`)."""
+    sim, note = simulation_problem(problem)
+    if note:
+        notes.append(note)
+    return sim
 
 
 def _runs_stage(

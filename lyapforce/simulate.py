@@ -46,7 +46,7 @@ import numpy as np
 
 from . import tolerances as tol
 from .errors import LyapforceError, SimulationError, SpecError
-from .spec import Gains, PlantBounds, Problem, to_dict
+from .spec import Gains, PlantBounds, Problem, RobotSpec, to_dict
 
 __all__ = [
     "CONTROLLERS",
@@ -62,6 +62,8 @@ __all__ = [
     "tangent_basis",
     "lyapunov_values",
     "choose_gains",
+    "simulation_problem",
+    "POINT_MODEL_NOTE",
     "simulate",
 ]
 
@@ -612,6 +614,37 @@ def _initial_conditions(
             f"{exc}. Move task.position or environment.point inside the workspace."
         ) from None
     return _Setup(q0, np.zeros(3), integral0, x_d, x_d1, t_switch)
+
+
+#: Said wherever a raw-bounds problem is simulated on the analytic point model.
+POINT_MODEL_NOTE = (
+    "The problem gives raw bounds and no [robot]: the simulations use the analytic point "
+    "model (robot.name = \"point\")."
+)
+
+
+def simulation_problem(problem: Problem) -> tuple[Problem, str | None]:
+    """The problem simulations run on: a raw-bounds problem gets the analytic point model.
+
+    ``simulate``, ``campaign`` and the main job's report all use this, so a problem file
+    with a ``[bounds]`` table and no ``[robot]`` is simulated the same way everywhere.
+
+    Parameters
+    ----------
+    problem : Problem
+        The design problem.
+
+    Returns
+    -------
+    (Problem, str or None)
+        The problem to simulate and, when the point model was substituted,
+        :data:`POINT_MODEL_NOTE`.
+    """
+    if problem.robot is not None:
+        return problem, None
+    from dataclasses import replace
+
+    return replace(problem, robot=RobotSpec(name="point")), POINT_MODEL_NOTE
 
 
 def _robot_for(problem: Problem) -> RobotLike:

@@ -35,3 +35,23 @@ def test_unwritable_file_is_a_message_not_a_traceback(tmp_path):
     result = runner.invoke(app, ["simulate", "--plot", str(target), "--duration", "0.1", "-q"])
     assert result.exit_code == 2
     assert "is a folder" in result.output
+
+
+POINT = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples" / "point_mass.toml"
+
+
+@pytest.mark.parametrize(
+    "args",
+    [["simulate", str(POINT), "--duration", "1", "--json"],
+     ["campaign", str(POINT), "--runs", "2", "--workers", "0", "--duration", "1", "--json"]],
+    ids=["simulate", "campaign"],
+)
+def test_raw_bounds_problem_is_simulated_on_the_point_model(args):
+    """simulate and campaign treat a [bounds]-only problem as the report does: point model."""
+    import json
+
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    doc = json.loads(result.stdout)
+    assert "point model" in result.stderr
+    assert doc  # a real result document

@@ -152,6 +152,11 @@ def register(app: typer.Typer) -> None:
 
         output_path(plot, "--plot", (".png", ".svg"))
         prob = load_problem_arg(problem)
+        from ..simulate import simulation_problem
+
+        prob, sim_note = simulation_problem(prob)
+        if sim_note and not quiet:
+            typer.echo(f"note: {sim_note}", err=True)
         choice = resolve_gains(prob, {"kp": kp, "kd": kd, "kf": kf, "ki": ki},
                                show_progress=False if quiet else None)
         sensor = SensorModel(noise_std=noise, filter_time_constant=sensor_filter, seed=seed)
