@@ -55,3 +55,14 @@ def test_raw_bounds_problem_is_simulated_on_the_point_model(args):
     doc = json.loads(result.stdout)
     assert "point model" in result.stderr
     assert doc  # a real result document
+
+
+def test_repair_takes_the_problem_files_robustness_requirement():
+    import json
+
+    args = ["repair", "--kp", "2000", "--kd", "50", "--kf", "0", "--ki", "40", str(POINT), "--json"]
+    doc = json.loads(runner.invoke(app, args).stdout)
+    assert doc["robustness_required"] == 1.5  # design.robustness_min of examples/point_mass.toml
+    assert doc["check"]["margins"]["robustness"] >= 1.5
+    doc = json.loads(runner.invoke(app, [*args, "--robustness", "1"]).stdout)
+    assert doc["robustness_required"] == 1.0

@@ -85,7 +85,10 @@ def repair_command(
     lambda_min: float | None = typer.Option(None, "--lambda-min", help="λ_m, kg."),
     k_min: float | None = typer.Option(None, "--k-min", help="Smallest environment stiffness, N/m."),
     k_max: float | None = typer.Option(None, "--k-max", help="Largest environment stiffness, N/m."),
-    robustness: float = typer.Option(1.0, "--robustness", help="Certify with λ_M and Φ times this (>= 1)."),
+    robustness: float | None = typer.Option(
+        None, "--robustness",
+        help="Certify with λ_M and Φ times this (>= 1); default: the problem's design.robustness_min, else 1.",
+    ),
     norm: str = typer.Option("l1", "--norm", help="l1 (few gains change), l2 or linf."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
@@ -102,6 +105,8 @@ def repair_command(
         bounds, _ = problem_bounds(problem, show_progress=False if quiet else None)
         limits = problem.limits
         stiffness = (problem.environment.stiffness_min, problem.environment.stiffness_max)
+        if robustness is None:
+            robustness = problem.design.robustness_min
     else:
         if lambda_max is None or phi is None:
             fail("give a PROBLEM.toml or both --lambda-max and --phi.")
@@ -110,7 +115,8 @@ def repair_command(
         lo = k_min if k_min is not None else k_max
         hi = k_max if k_max is not None else k_min
         stiffness = (lo, hi)
-    res = repair(gains, bounds, limits, robustness=robustness, stiffness=stiffness, norm=norm)
+    res = repair(gains, bounds, limits, robustness=1.0 if robustness is None else robustness,
+                 stiffness=stiffness, norm=norm)
     if as_json:
         doc = to_dict(res)
         doc["distance_definition"] = REPAIR_DISTANCE
