@@ -1211,6 +1211,12 @@ def _beyond_stage(
 
 
 #: Said in a report when the full-compensation run does not converge.
+QUICK_MODE_NOTE = (
+    "Quick mode (a preview): the simulations and the campaign runs are too short to settle, so "
+    "'did not converge within the run' and campaign failures here say nothing about stability; "
+    "run the report without --quick for the verdicts."
+)
+
 FULL_COMPENSATION_NOTE = (
     "The full-compensation run did not converge. Its gains were designed and certified for the "
     "paper's law (16) only. Under (9)+(11) with perfect compensation the normal loop is "
@@ -1287,7 +1293,11 @@ def run_job(
         runs = _timed(
             timings, "simulations", lambda: _runs_stage(sim_problem, design.gains, design.rho, settings, bar)
         )
-        if any(r.controller == "full" and not r.converged for r in runs):
+        if quick:
+            # Quick runs are previews: too short to settle, so "not converged" says nothing
+            # about stability and the stability explanation below would mislead.
+            notes.append(QUICK_MODE_NOTE)
+        elif any(r.controller == "full" and not r.converged for r in runs):
             notes.append(FULL_COMPENSATION_NOTE)
         campaign = _timed(
             timings, "campaign", lambda: _campaign_stage(sim_problem, design.gains, design.rho, settings),

@@ -291,3 +291,11 @@ def test_uncertified_gains_give_a_not_certified_report(tmp_path: Path):
 )
 def test_default_command(source, command):
     assert default_command(source) == command
+
+
+def test_quick_mode_says_its_runs_are_previews(job: JobResult):
+    """A quick job's short runs don't settle: the notes say so instead of explaining instability."""
+    from lyapforce.job import FULL_COMPENSATION_NOTE, QUICK_MODE_NOTE
+
+    assert QUICK_MODE_NOTE in job.notes
+    assert FULL_COMPENSATION_NOTE not in job.notes
