@@ -66,3 +66,24 @@ def test_repair_takes_the_problem_files_robustness_requirement():
     assert doc["check"]["margins"]["robustness"] >= 1.5
     doc = json.loads(runner.invoke(app, [*args, "--robustness", "1"]).stdout)
     assert doc["robustness_required"] == 1.0
+
+
+def test_solver_warnings_are_one_line_messages(monkeypatch):
+    """A SolverInaccurateWarning reaches the user as 'warning: ...', not as a file:line dump."""
+    import warnings
+
+    import typer
+
+    from lyapforce.cli._common import guarded
+    from lyapforce.errors import SolverInaccurateWarning
+
+    lines = []
+    monkeypatch.setattr(typer, "echo", lambda msg, err=False: lines.append((msg, err)))
+
+    @guarded
+    def body():
+        warnings.warn("the solve was inaccurate", SolverInaccurateWarning, stacklevel=1)
+        return 7
+
+    assert body() == 7
+    assert lines == [("warning: the solve was inaccurate", True)]

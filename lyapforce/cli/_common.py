@@ -5,13 +5,14 @@ from __future__ import annotations
 import functools
 import json
 import sys
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
 import typer
 
-from ..errors import LyapforceError
+from ..errors import LyapforceError, SolverInaccurateWarning
 from ..spec import Problem, default_problem, load_problem, to_dict
 
 __all__ = ["guarded", "emit_json", "fail", "load_problem_arg", "output_path", "USAGE_ERROR"]
@@ -34,7 +35,18 @@ def guarded(fn: F) -> F:
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
-            return fn(*args, **kwargs)
+            # lyapforce's own warnings (an inaccurate solve) become one "warning: ..." line on
+            # stderr instead of Python's file:line dump.
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", SolverInaccurateWarning)
+                try:
+                    return fn(*args, **kwargs)
+                finally:
+                    for w in caught:
+                        if issubclass(w.category, SolverInaccurateWarning):
+                            typer.echo(f"warning: {w.message}", err=True)
+                        else:
+                            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
         except LyapforceError as exc:
             fail(str(exc))
         except OSError as exc:  # a file that cannot be read or written: say which, no traceback
