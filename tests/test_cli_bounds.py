@@ -95,7 +95,8 @@ def test_safety_factor_flag() -> None:
         (["--robot", "point", "--safety-factor", "0.5"], "safety_factor"),
         (["--robot", "ur5", "--branch", "sideways"], "unknown branch"),
         (["--robot", "ur5", "--workspace", "1.0:1.1,0:0.1,0:0.1"], "not reachable by ur5"),
-        (["--robot", "puma560", "--samples", "8"], r"reachable box is --workspace 0\.35:0\.55"),
+        (["--robot", "puma560", "--samples", "8", "--workspace", "0.3:0.5,-0.1:0.1,0.1:0.2"],
+         r"reachable box is --workspace 0\.35:0\.55"),
     ],
     ids=[
         "inverted-box",
@@ -130,3 +131,13 @@ def test_parse_workspace() -> None:
         parse_workspace("0:1:2,0:1,0:1")
     with pytest.raises(SpecError, match="must be finite"):
         parse_workspace("0:inf,0:1,0:1")
+
+
+def test_puma560_without_a_workspace_uses_its_reachable_box():
+    from lyapforce.robots import SUGGESTED_WORKSPACES
+
+    result = runner.invoke(app, ["bounds", "--robot", "puma560", "--samples", "8", "--json"])
+    assert result.exit_code == 0, result.output
+    doc = json.loads(result.stdout)
+    lo, hi = SUGGESTED_WORKSPACES["puma560"]
+    assert tuple(doc["workspace"]["lower"]) == lo and tuple(doc["workspace"]["upper"]) == hi

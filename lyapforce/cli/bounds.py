@@ -92,7 +92,7 @@ def bounds_command(
     lock_values: str | None = typer.Option(None, "--lock-values", help="Values of the locked joints, rad (default 0)."),
     payload: float = typer.Option(0.0, "--payload", help="Point mass at the operational frame, kg."),
     workspace: str | None = typer.Option(
-        None, "--workspace", help="Box XMIN:XMAX,YMIN:YMAX,ZMIN:ZMAX in the base frame, m (default: the default problem's)."
+        None, "--workspace", help="Box XMIN:XMAX,YMIN:YMAX,ZMIN:ZMAX in the base frame, m (default: the default problem's, or the robot's reachable box)."
     ),
     e_max: float | None = typer.Option(None, "--e-max", help="Error radius e_max of (28), m (> 0)."),
     branch: str | None = typer.Option(None, "--branch", help=f"IK branch: {', '.join(BRANCHES)}."),
@@ -130,8 +130,15 @@ def bounds_command(
             payload=payload,
         )
     dws = default.workspace or Workspace()
+    suggested = workspace is None and spec.name in SUGGESTED_WORKSPACES
     if workspace is not None:
         lower, upper = parse_workspace(workspace)
+    elif suggested:
+        # The default problem's box does not fit this built-in (robots.SUGGESTED_WORKSPACES).
+        lower, upper = SUGGESTED_WORKSPACES[spec.name]
+        if not (quiet or as_json):
+            box = ",".join(f"{a:g}:{b:g}" for a, b in zip(lower, upper, strict=True))
+            typer.echo(f"note: no --workspace given; using {spec.name}'s reachable box {box}.", err=True)
     else:
         lower, upper = dws.lower, dws.upper
     ws = Workspace(
@@ -155,7 +162,7 @@ def bounds_command(
         )
     except SingularWorkspaceError as exc:
         hint = ""
-        if workspace is None and spec.name in SUGGESTED_WORKSPACES:
+        if workspace is not None and spec.name in SUGGESTED_WORKSPACES:
             lo, hi = SUGGESTED_WORKSPACES[spec.name]
             box = ",".join(f"{a:g}:{b:g}" for a, b in zip(lo, hi, strict=True))
             hint = f" For {spec.name}, a reachable box is --workspace {box}."
