@@ -74,7 +74,7 @@ plot_simulation(unplanned)
 # ## V(t) in continuous time
 #
 # The proof is a continuous-time argument; with the certificate's ρ and the arm in
-# contact throughout, V must not increase (checked to `tolerances.V_INCREASE_RTOL`).
+# contact throughout, V must not increase (checked to a stated relative tolerance, `V_INCREASE_RTOL` in `lyapforce.tolerances`).
 
 # %%
 cont = simulate(problem, choice.gains, scenario="contact", rho=choice.rho, robot=robot,

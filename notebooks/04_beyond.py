@@ -14,8 +14,8 @@
 # %% [markdown]
 # # 04 — Beyond the paper: how conservative is it, and what more can be certified
 #
-# Issue 7 asks these questions for notebook 02 (owned by the synthesis walk-through); they
-# live here, in 04. The paper's conditions (41)–(43) are *sufficient*. This notebook
+# Notebook 02 ends with a short summary of these results on the point-mass example; this is
+# the full walk-through. The paper's conditions (41)–(43) are *sufficient*. This notebook
 # measures, on the default problem (UR5 pressing 10 N on a table, bounds estimated over the
 # workspace, gains from `tune`):
 #
