@@ -169,6 +169,8 @@ def render_tune(run: TuneRun) -> str:
         "",
         f"ρ = {_g(r.rho)} 1/s; window "
         + ("empty" if r.check.rho_interval is None else f"({_g(r.check.rho_interval[0])}, {_g(r.check.rho_interval[1])}) 1/s"),
+        "  (the design's ρ; `lyapforce check` picks ρ by max-min relative slack — give it --rho "
+        f"{_g(r.rho)} to reproduce these margins)",
         f"force-loop rate ω = k_I/(1+k_F) = {_g(r.force_rate)} 1/s (largest certified: {_g(r.force_rate_max)} 1/s)",
         f"worst-case linearised decay rate = {_g(r.decay_rate.rate)} 1/s ({r.decay_rate.samples} samples; {r.decay_rate.note})",
         f"dissipation margin μ = {_g(m.dissipation)} (mixed units); scaled μ_s = {_g(m.dissipation_scaled)} N·s/m",
