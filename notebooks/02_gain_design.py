@@ -26,10 +26,16 @@
 # %%
 from pathlib import Path
 
+import numpy as np
+
 import lyapforce
 from lyapforce import Gains, PlantBounds, load_problem
+from lyapforce.attraction import region_of_attraction
 from lyapforce.conditions import certified_region_grid, check
+from lyapforce.linear import region_comparison
 from lyapforce.plots import plot_certified_region
+from lyapforce.polytopic import max_decay_rate
+from lyapforce.sampled import max_sample_period
 from lyapforce.synthesis import OBJECTIVE, repair, tune
 
 
@@ -136,13 +142,6 @@ plot_certified_region(
 # (k_P, k_D) grid at the tuned k_F, k_I:
 
 # %%
-import numpy as np
-
-from lyapforce.attraction import region_of_attraction
-from lyapforce.linear import region_comparison
-from lyapforce.polytopic import max_decay_rate
-from lyapforce.sampled import max_sample_period
-
 stiffness = (problem.environment.stiffness_min, problem.environment.stiffness_max)
 cmp = region_comparison(bounds, stiffness, g.kf, g.ki, np.geomspace(50, 4000, 40), np.geomspace(5, 400, 40))
 print(f"certified share of the stable grid: {cmp.certified_share:.1%} "
