@@ -42,3 +42,13 @@ def test_no_stiffness_range_means_no_linearised_verdict():
     assert doc["linearized"] is None
     text = runner.invoke(app, ["check", "--kp", "2000", "--kd", "200", "--kf", "1", "--ki", "5", *BOUNDS])
     assert "--k-min" in text.stdout
+
+
+@pytest.mark.parametrize("command", ["check", "repair"], ids=["check", "repair"])
+@pytest.mark.parametrize("flag", ["--k-min", "--k-max"], ids=["only-k-min", "only-k-max"])
+def test_half_a_stiffness_range_is_a_usage_error(command, flag):
+    result = runner.invoke(
+        app, [command, "--kp", "2000", "--kd", "200", "--kf", "1", "--ki", "5", *BOUNDS, flag, "5000"]
+    )
+    assert result.exit_code == 2
+    assert "give both --k-min and --k-max" in result.output

@@ -12,7 +12,7 @@ import typer
 
 from ..conditions import CheckResult, check
 from ..spec import Gains, PlantBounds, to_dict
-from ._common import emit_json, guarded
+from ._common import emit_json, fail, guarded
 
 __all__ = ["register", "check_command", "render_check", "check_json"]
 
@@ -121,7 +121,7 @@ def check_command(
     gains = Gains(kp=kp, kd=kd, kf=kf, ki=ki)
     bounds = PlantBounds(lambda_max=lambda_max, phi=phi, lambda_min=lambda_min)
     if (k_min is None) != (k_max is None):
-        k_min = k_max = k_min if k_max is None else k_max
+        fail("give both --k-min and --k-max (the stiffness range, N/m); for a single stiffness give the same value twice.")
     stiffness = None if k_min is None else (k_min, k_max)
     res = check(gains, bounds, rho=rho, stiffness=stiffness)
     # Issue 7: beside the certificate, the eigenvalue verdict of the linearised loop (27) over

@@ -111,10 +111,10 @@ def repair_command(
         if lambda_max is None or phi is None:
             fail("give a PROBLEM.toml or both --lambda-max and --phi.")
         bounds = PlantBounds(lambda_max=lambda_max, phi=phi, lambda_min=lambda_min)
-    if k_min is not None or k_max is not None:
-        lo = k_min if k_min is not None else k_max
-        hi = k_max if k_max is not None else k_min
-        stiffness = (lo, hi)
+    if (k_min is None) != (k_max is None):
+        fail("give both --k-min and --k-max (the stiffness range, N/m); for a single stiffness give the same value twice.")
+    if k_min is not None and k_max is not None:
+        stiffness = (k_min, k_max)
     res = repair(gains, bounds, limits, robustness=1.0 if robustness is None else robustness,
                  stiffness=stiffness, norm=norm)
     if as_json:
