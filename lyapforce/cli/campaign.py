@@ -14,14 +14,9 @@ import typer
 from ..spec import to_dict
 from ._common import emit_json, guarded, load_problem_arg, output_path
 from .simulate import GAIN_FLAG_HELP, resolve_gains
+from .simulate import _fmt as _g
 
 __all__ = ["register", "print_campaign"]
-
-
-def _g(v: Any, unit: str = "") -> str:
-    if v is None:
-        return "-"
-    return f"{v:.4g}{(' ' + unit) if unit else ''}"
 
 
 def print_campaign(result: Any, choice: Any) -> None:
