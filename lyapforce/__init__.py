@@ -60,6 +60,8 @@ _LAZY: dict[str, tuple[str, ...]] = {
     "polytopic": ('PolytopicCertificate', 'max_decay_rate', 'polytopic_certificate',),
     "attraction": ('RegionOfAttraction', 'region_of_attraction',),
     "sampled": ('SampledVerdict', 'SamplePeriodConstraint', 'max_sample_period', 'sampled_verdict',),
+    "status": ('BoundsKind', 'GainSource', 'SamplePeriodStatus', 'Verdict',),
+    "workflow": ('Design', 'ProblemBounds', 'design', 'problem_bounds',),
     "job": ('JobResult', 'run_job',),
     "report": ('write_reports',),
 }
@@ -110,6 +112,15 @@ __all__ = [
     "RepairResult",
     "tune",
     "repair",
+    # the one workflow from a problem to its gains, and the kinds and statuses it reports
+    "Design",
+    "ProblemBounds",
+    "design",
+    "problem_bounds",
+    "BoundsKind",
+    "GainSource",
+    "SamplePeriodStatus",
+    "Verdict",
     # simulation and campaigns (the function lyapforce.simulate.simulate is not re-exported:
     # its name is the module's)
     "SimulationResult",

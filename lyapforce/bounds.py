@@ -37,6 +37,7 @@ from ._progress import progress_bar
 from .errors import RobotModelError, SingularWorkspaceError, SpecError
 from .robots import Robot, load_robot
 from .spec import PlantBounds, Problem, Workspace
+from .status import BoundsKind
 
 __all__ = [
     "Extremum",
@@ -58,11 +59,11 @@ DEFAULT_SAMPLES = 512
 #: Unit directions sampled on the half-sphere for φ(x) before the ascent.
 DEFAULT_DIRECTIONS = 48
 #: ``kind`` of a bound found by sampling and local refinement.
-SAMPLED = "sampled estimate"
+SAMPLED = BoundsKind.SAMPLED
 #: ``kind`` of a bound that is proved (closed form).
-GUARANTEED = "guaranteed"
-#: ``kind`` of bounds the user supplied.
-USER = "user"
+GUARANTEED = BoundsKind.GUARANTEED
+#: ``kind`` of raw bounds given in the problem file (the one name for them: ``"given"``).
+USER = BoundsKind.GIVEN
 
 _ASCENT_ITERS = 30
 _REFINE_STARTS = 3
@@ -105,8 +106,8 @@ class BoundsResult:
         Smallest σ_min(J) found over the workspace, m/rad.
     lambda_min_at, lambda_max_at, phi_at, sigma_min_J_at : Extremum or None
         Locations (x, q) of each extreme, with raw values.
-    kind : str
-        ``"sampled estimate"``, ``"guaranteed"`` or ``"user"``.
+    kind : BoundsKind
+        ``"sampled estimate"``, ``"guaranteed"`` or ``"given"`` (:class:`~lyapforce.status.BoundsKind`).
     samples : int
         Workspace points evaluated (structured + Sobol; refinement evaluations excluded).
     evaluations : int
@@ -125,7 +126,7 @@ class BoundsResult:
     lambda_max: float
     phi: float
     sigma_min_J: float | None
-    kind: str
+    kind: BoundsKind
     robot: str
     workspace: Workspace | None
     safety_factor: float = 1.0
@@ -493,7 +494,7 @@ def plant_bounds_for(problem: Problem, *, show_progress: bool | None = None) -> 
     Parameters
     ----------
     problem : Problem
-        With ``bounds`` given, they are wrapped as they are (``kind = "user"``). Otherwise
+        With ``bounds`` given, they are wrapped as they are (``kind = "given"``). Otherwise
         the robot of ``problem.robot`` (with its payload) is loaded and bounded over
         ``problem.workspace`` by :func:`compute_bounds` with default settings.
     show_progress : bool, optional

@@ -8,12 +8,12 @@ synthesis / robots → bounds → simulate). :mod:`lyapforce.report` only render
 Stages of :func:`run_job`:
 
 1. **bounds** — λ_m, λ_M and Φ of eqs. (28) and (37) from the robot model over the
-   workspace (:func:`lyapforce.bounds.plant_bounds_for`), or the raw ``[bounds]`` table.
+   workspace, or the raw ``[bounds]`` table (:func:`lyapforce.workflow.problem_bounds`).
 2. **derivation** — the symbolic rebuild of the proof and its errata table
    (:func:`lyapforce.symbolic.derive`).
-3. **design** — the gains: tuned (:func:`lyapforce.synthesis.tune`) unless the problem
-   fixes ``[gains]``; then checked (:func:`lyapforce.conditions.check`): ρ window,
-   conditions (41)–(43), margins.
+3. **design** — the gains from the one workflow (:func:`lyapforce.workflow.design`, as
+   ``lyapforce tune``): tuned with the controller's period T as a constraint unless the
+   problem fixes ``[gains]``; their check: ρ window, conditions (41)–(43), margins.
 4. **certificate** — the eigenvalues of the blocks of P (40) at the worst-case B and of
    the −V̇ bound (38); the numpy re-check is what decides "certified".
 5. **simulations** — the paper's law (16) against full compensation (9)+(11) in the
@@ -47,13 +47,11 @@ import numpy as np
 from . import __version__
 from ._progress import Progress, progress_bar
 from .attraction import region_of_attraction
-from .bounds import BoundsResult, plant_bounds_for
 from .campaign import Uncertainty, run_campaign
 from .conditions import (
     CheckResult,
     certificate_failures,
     certified_region_grid,
-    check,
     jacobi_scaled,
     linearized_decay_rate,
 )
@@ -61,10 +59,12 @@ from .errors import LyapforceError
 from .linear import linearized_verdict, region_comparison
 from .polytopic import max_decay_rate
 from .robots import load_robot
-from .sampled import SampledVerdict, SamplePeriodConstraint, max_sample_period, tune_sampled
+from .sampled import SampledVerdict, max_sample_period
 from .simulate import SimulationResult, simulate, simulation_problem
 from .spec import Gains, PlantBounds, Problem, Workspace
-from .synthesis import tune
+from .status import BoundsKind, GainSource, SamplePeriodStatus
+from .workflow import Design, ProblemBounds, problem_bounds
+from .workflow import design as design_gains
 
 T = TypeVar("T")
 
@@ -129,8 +129,9 @@ class BoundsSummary:
         λ_m (may be None for raw bounds without it) and λ_M, kg.
     phi : float
         Φ of (28), kg.
-    kind : str
-        ``"user"``, ``"sampled estimate"`` or ``"guaranteed"``.
+    kind : BoundsKind
+        ``"given"``, ``"sampled estimate"`` or ``"guaranteed"``
+        (:meth:`~lyapforce.status.BoundsKind.describe` says what the certificate rests on).
     source : str
         Free text: where the numbers come from.
     robot : str
@@ -148,7 +149,7 @@ class BoundsSummary:
     lambda_min: float | None
     lambda_max: float
     phi: float
-    kind: str
+    kind: BoundsKind
     source: str
     robot: str = ""
     sigma_min_j: float | None = None
@@ -237,7 +238,7 @@ class DesignSummary:
     gains : Gains
         The gains of the law (16).
     origin : str
-        ``"tuned"`` (from :func:`lyapforce.synthesis.tune`) or ``"given"`` (``[gains]``).
+        Where the gains came from, as a phrase (:attr:`lyapforce.status.GainSource.origin`).
     certified : bool
         The verdict of the numeric certificate.
     rho : float, optional
@@ -267,6 +268,10 @@ class DesignSummary:
     sampled : str
         The sampled-data verdict at the controller's period T (zero-order hold), or why none
         was made.
+    source : GainSource, optional
+        Where the gains came from (:class:`lyapforce.status.GainSource`).
+    sample_period_status : SamplePeriodStatus, optional
+        What the design found at T (:class:`lyapforce.status.SamplePeriodStatus`).
     """
 
     gains: Gains
@@ -285,6 +290,8 @@ class DesignSummary:
     active_limits: tuple[str, ...] = ()
     solver: str = ""
     sampled: str = ""
+    source: GainSource | None = None
+    sample_period_status: SamplePeriodStatus | None = None
 
 
 @dataclass(frozen=True)
@@ -757,33 +764,33 @@ def _extremum(quantity: str, value: float | None, at: Any) -> Extremum | None:
     return Extremum(quantity=quantity, value=float(value), x=_vec(at.x), q=_vec(at.q))
 
 
-def _bounds_stage(
-    problem: Problem, notes: list[str], br: BoundsResult | None = None
-) -> tuple[PlantBounds, BoundsSummary]:
-    """Stage 1: plant bounds (28), (37) via :func:`lyapforce.bounds.plant_bounds_for` (or given)."""
-    if br is None:
-        br = plant_bounds_for(problem, show_progress=False)
-    pb = br.to_plant_bounds()
-    notes.extend(f"bounds: {n}" for n in br.notes)
-    raw = problem.bounds is not None
+def _bounds_stage(problem: Problem, notes: list[str], given: ProblemBounds | None = None) -> ProblemBounds:
+    """Stage 1: plant bounds (28), (37) from the workflow (:func:`lyapforce.workflow.problem_bounds`)."""
+    bounds = given if given is not None else problem_bounds(problem, show_progress=False)
+    notes.extend(f"bounds: {n}" for n in bounds.result.notes)
+    return bounds
+
+
+def _bounds_summary(problem: Problem, bounds: ProblemBounds) -> BoundsSummary:
+    """The report's view of the bounds: values, kind, where each extreme occurs."""
+    br, pb = bounds.result, bounds.plant
     extrema = (
         _extremum("lambda_min", br.lambda_min, br.lambda_min_at),
         _extremum("lambda_max", br.lambda_max, br.lambda_max_at),
         _extremum("phi", br.phi, br.phi_at),
     )
-    summary = BoundsSummary(
+    return BoundsSummary(
         lambda_min=_opt_float(pb.lambda_min),
         lambda_max=float(pb.lambda_max),
         phi=float(pb.phi),
-        kind=str(br.kind),
-        source=problem.bounds.source if problem.bounds is not None else pb.source,
-        robot="" if raw else str(br.robot),
+        kind=bounds.kind,
+        source=pb.source,
+        robot="" if problem.bounds is not None else str(br.robot),
         sigma_min_j=_opt_float(br.sigma_min_J),
         samples=int(br.samples) or None,
         safety_factor=float(br.safety_factor),
         extrema=tuple(e for e in extrema if e is not None),
     )
-    return pb, summary
 
 
 def _derivation_stage() -> DerivationSummary:
@@ -837,50 +844,40 @@ def _sampled_text(v: SampledVerdict) -> str:
 
 
 def _design_stage(
-    problem: Problem, pb: PlantBounds, notes: list[str], designed: Any = None
-) -> tuple[CheckResult, DesignSummary]:
-    """Stage 3: gains (tuned, or the problem's) and their check: window, slacks, margins.
+    problem: Problem, bounds: ProblemBounds, notes: list[str], designed: Design | None = None
+) -> Design:
+    """Stage 3: the gains from the workflow (:func:`lyapforce.workflow.design`).
 
-    ``designed`` is a :class:`~lyapforce.synthesis.TuneResult` or
-    :class:`~lyapforce.sampled.SampledTuneResult` already computed for this problem and these
-    bounds (``lyapforce tune --report``); it is used instead of designing again.
+    ``designed`` is a design already made for this problem and these bounds (``lyapforce
+    tune --report``); it is used instead of designing again.
     """
-    stiffness = _stiffness(problem)
-    period = float(problem.simulation.sample_period)
-    constraint = SamplePeriodConstraint.from_problem(problem, pb) if period > 0 else None
-    sampled_text = "continuous-time controller (T = 0): no sampled-data constraint"
-    if problem.gains is not None:
-        gains = problem.gains
-        chk = check(gains, pb, rho=problem.design.rho, stiffness=stiffness)
-        decay = linearized_decay_rate(gains, pb, stiffness).rate
-        origin = "given in the problem file"
-        objective = "none: the gains were given in the problem file, not designed"
+    if designed is not None:
+        return designed
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = design_gains(problem, bounds=bounds)
+    notes.extend(f"tune: {w.message}" for w in caught)
+    return out
+
+
+def _design_summary(problem: Problem, d: Design, notes: list[str]) -> DesignSummary:
+    """The report's view of a :class:`~lyapforce.workflow.Design`: gains, window, slacks, margins."""
+    chk, gains = d.check, d.gains
+    if d.sampled is not None:
+        sampled_text = _sampled_text(d.sampled)
+        st = d.sampled_tune
+        if st is not None and st.rounds > 1:
+            sampled_text += f"; k_F capped at {st.kf_max_used:.4g} to meet it ({st.rounds} designs)"
+    else:
+        sampled_text = d.sample_period.describe()
+    tuned = d.tuned
+    if tuned is None:
+        decay = linearized_decay_rate(gains, d.plant, _stiffness(problem)).rate
+        objective = f"none: the gains were {d.source.origin}, not designed"
         active: tuple[str, ...] = ()
         solver = ""
-        if constraint is not None:
-            sampled_text = _sampled_text(constraint.verdict(gains))
     else:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            if designed is not None and not hasattr(designed, "tune"):
-                tuned = designed
-                if constraint is not None:
-                    sampled_text = _sampled_text(constraint.verdict(tuned.gains))
-            elif constraint is not None:
-                # As `lyapforce tune` does: the controller's period T is a design constraint.
-                st = designed if designed is not None else tune_sampled(
-                    pb, problem.limits, stiffness=stiffness, design=problem.design, constraint=constraint
-                )
-                tuned = st.tune
-                sampled_text = _sampled_text(st.verdict)
-                if st.rounds > 1:
-                    sampled_text += f"; k_F capped at {st.kf_max_used:.4g} to meet it ({st.rounds} designs)"
-            else:
-                tuned = tune(pb, problem.limits, stiffness=stiffness, design=problem.design)
-        notes.extend(f"tune: {w.message}" for w in caught)
-        gains, chk = tuned.gains, tuned.check
         decay = tuned.decay_rate.rate
-        origin = "tuned by lyapforce.synthesis.tune"
         objective = str(tuned.objective)
         active = tuple(str(a) for a in tuned.active_limits)
         st_ = tuned.stats
@@ -895,9 +892,9 @@ def _design_stage(
         for eq, cr in sorted(chk.conditions.items())
     )
     interval = chk.rho_interval
-    summary = DesignSummary(
+    return DesignSummary(
         gains=gains,
-        origin=origin,
+        origin=d.source.origin,
         certified=bool(chk.certified),
         rho=_opt_float(chk.rho),
         rho_interval=None if interval is None else (float(interval[0]), float(interval[1])),
@@ -912,8 +909,9 @@ def _design_stage(
         active_limits=active,
         solver=solver,
         sampled=sampled_text,
+        source=d.source,
+        sample_period_status=d.sample_period,
     )
-    return chk, summary
 
 
 def _certificate_stage(chk: CheckResult) -> CertificateSummary:
@@ -1235,8 +1233,7 @@ def run_job(
     quick: bool = False,
     source: str | None = None,
     command: str | None = None,
-    bounds_result: BoundsResult | None = None,
-    designed: Any = None,
+    designed: Design | None = None,
 ) -> JobResult:
     """Run the main job on a problem and return everything its report shows.
 
@@ -1254,13 +1251,11 @@ def run_job(
         report; default: the problem's name, said to be built in Python.
     command : str, optional
         The command that reproduces the report; default a ``lyapforce report`` line.
-    bounds_result : BoundsResult, optional
-        Bounds already computed for ``problem`` (:func:`lyapforce.bounds.plant_bounds_for`);
-        default: computed here.
-    designed : TuneResult or SampledTuneResult, optional
-        A design already computed for ``problem`` with those bounds (``lyapforce tune
-        --report``); default: designed here as ``lyapforce tune`` does. Ignored when the
-        problem gives its gains.
+    designed : Design, optional
+        The bounds and gains already obtained for ``problem`` by the workflow
+        (:func:`lyapforce.workflow.design`, as ``lyapforce tune --report`` does); default:
+        obtained here by the same workflow, so the job's gains are those ``lyapforce tune``
+        prints.
 
     Returns
     -------
@@ -1279,19 +1274,24 @@ def run_job(
     notes: list[str] = []
     timings: list[tuple[str, float]] = []
     with progress_bar(len(STAGES) + 2, "main job", show=show_progress) as bar:
-        pb, bounds = _timed(timings, "bounds", lambda: _bounds_stage(problem, notes, bounds_result))
+        given_bounds = None if designed is None else designed.bounds
+        pbounds = _timed(timings, "bounds", lambda: _bounds_stage(problem, notes, given_bounds))
+        bounds = _bounds_summary(problem, pbounds)
+        pb = pbounds.plant
         bar.advance()
         derivation = _timed(timings, "derivation", _derivation_stage)
         bar.advance()
-        chk, design = _timed(timings, "design", lambda: _design_stage(problem, pb, notes, designed))
+        made = _timed(timings, "design", lambda: _design_stage(problem, pbounds, notes, designed))
+        design = _design_summary(problem, made, notes)
         bar.advance()
-        certificate = _timed(timings, "certificate", lambda: _certificate_stage(chk))
+        certificate = _timed(timings, "certificate", lambda: _certificate_stage(made.check))
         bar.advance()
         if design.certified != certificate.verified:
             notes.append("The check's verdict and the certificate's re-check disagree; the report trusts the re-check.")
         sim_problem = _simulation_problem(problem, notes)
+        # The simulations use the workflow's ρ (None when not certified), as `lyapforce simulate`.
         runs = _timed(
-            timings, "simulations", lambda: _runs_stage(sim_problem, design.gains, design.rho, settings, bar)
+            timings, "simulations", lambda: _runs_stage(sim_problem, made.gains, made.rho, settings, bar)
         )
         if quick:
             # Quick runs are previews: too short to settle, so "not converged" says nothing
@@ -1300,7 +1300,7 @@ def run_job(
         elif any(r.controller == "full" and not r.converged for r in runs):
             notes.append(FULL_COMPENSATION_NOTE)
         campaign = _timed(
-            timings, "campaign", lambda: _campaign_stage(sim_problem, design.gains, design.rho, settings),
+            timings, "campaign", lambda: _campaign_stage(sim_problem, made.gains, made.rho, settings),
         )
         bar.advance()
         region = _timed(timings, "region", lambda: _region_stage(problem, pb, design.gains, settings))

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -46,7 +46,8 @@ import numpy as np
 
 from . import tolerances as tol
 from .errors import LyapforceError, SimulationError, SpecError
-from .spec import Gains, PlantBounds, Problem, RobotSpec, to_dict
+from .spec import Gains, Problem, RobotSpec, to_dict
+from .workflow import Design, ProblemBounds, design
 
 __all__ = [
     "CONTROLLERS",
@@ -344,33 +345,9 @@ class SimulationResult:
         return out
 
 
-@dataclass(frozen=True)
-class GainChoice:
-    """The gains a run uses, their certificate ρ and where they came from.
-
-    Attributes
-    ----------
-    gains : Gains
-        The gains.
-    rho : float or None
-        ρ of the certificate (from ``conditions.check`` or ``synthesis.tune``), 1/s;
-        None when the gains are not certified.
-    certified : bool
-        Whether the numeric certificate holds for these gains and plant bounds.
-    source : str
-        ``"given"`` (CLI flags / argument), ``"problem"`` ([gains] table) or ``"tuned"``.
-    bounds : PlantBounds or None
-        The plant bounds the certificate was checked against.
-    note : str
-        Extra information (e.g. why the gains are not certified).
-    """
-
-    gains: Gains
-    rho: float | None
-    certified: bool
-    source: str
-    bounds: PlantBounds | None = None
-    note: str = ""
+#: The gains a run uses, their certificate ρ and where they came from: the workflow's
+#: :class:`lyapforce.workflow.Design` (``gains``, ``rho``, ``certified``, ``source``, ``note``).
+GainChoice = Design
 
 
 # --------------------------------------------------------------------------- geometry
@@ -505,58 +482,33 @@ def lyapunov_values(
 # --------------------------------------------------------------------------- gains
 def choose_gains(
     problem: Problem,
-    gains: Gains | None = None,
+    gains: Gains | Mapping[str, float] | None = None,
     *,
-    bounds: PlantBounds | None = None,
+    bounds: ProblemBounds | None = None,
     show_progress: bool | None = None,
-) -> GainChoice:
-    """Pick the gains of a run and the certificate's ρ.
+) -> Design:
+    """Pick the gains of a run and the certificate's ρ: :func:`lyapforce.workflow.design`.
 
-    Precedence: ``gains`` (e.g. CLI flags) > ``problem.gains`` > gains tuned for the
-    problem with :func:`lyapforce.synthesis.tune`. Given gains are checked with
-    :func:`lyapforce.conditions.check` against the plant bounds over
-    ``[k_min, k_max]``; ρ is the certificate's.
+    A thin alias kept for existing callers, so that a simulation runs exactly the gains
+    ``lyapforce tune`` prints (bounds, ``[gains]`` or tuning, and the sample-period rule all
+    come from the one workflow).
 
     Parameters
     ----------
     problem : Problem
-        The problem (plant bounds, limits, design, stiffness range).
-    gains : Gains, optional
-        Gains to use instead of the problem's.
-    bounds : PlantBounds, optional
-        Plant bounds; default ``problem.bounds`` or those computed by
-        :func:`lyapforce.bounds.plant_bounds_for`.
+        The problem (plant bounds, limits, design, stiffness range, sample period).
+    gains : Gains or mapping of str to float, optional
+        Gains (or some of them) to use instead of the problem's.
+    bounds : ProblemBounds, optional
+        Bounds already obtained (:func:`lyapforce.workflow.problem_bounds`).
     show_progress : bool, optional
         Progress bar of the bounds computation.
 
     Returns
     -------
-    GainChoice
+    Design
     """
-    if bounds is None:
-        if problem.bounds is not None:
-            bounds = problem.bounds
-        else:
-            from .bounds import plant_bounds_for
-
-            bounds = plant_bounds_for(problem, show_progress=show_progress).to_plant_bounds()
-    env = problem.environment
-    stiffness = (env.stiffness_min, env.stiffness_max)
-    source = "given" if gains is not None else ("problem" if problem.gains is not None else "tuned")
-    chosen = gains if gains is not None else problem.gains
-    if chosen is None:
-        from .synthesis import tune
-
-        res = tune(bounds, problem.limits, stiffness=stiffness, design=problem.design)
-        rho = getattr(res, "rho", None)
-        return GainChoice(res.gains, None if rho is None else float(rho), bool(getattr(res, "certified", True)),
-                          source, bounds, "tuned by lyapforce.synthesis.tune")
-    from .conditions import check
-
-    chk = check(chosen, bounds, rho=problem.design.rho, stiffness=stiffness)
-    rho = chk.rho if chk.certified else None
-    note = "" if chk.certified else "not certified for the plant bounds: V(t) is not the proof's function"
-    return GainChoice(chosen, None if rho is None else float(rho), bool(chk.certified), source, bounds, note)
+    return design(problem, gains, bounds=bounds, show_progress=show_progress)
 
 
 # --------------------------------------------------------------------------- setup

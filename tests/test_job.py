@@ -16,6 +16,7 @@ import pytest
 from lyapforce import tolerances
 from lyapforce.job import QUICK, JobResult, collect_versions, default_command, run_job
 from lyapforce.spec import load_problem, to_dict
+from lyapforce.status import BoundsKind
 
 ROOT = Path(__file__).resolve().parents[1]
 POINT_MASS = ROOT / "examples" / "point_mass.toml"
@@ -64,7 +65,7 @@ def test_result_is_json_serialisable(job: JobResult):
 def test_bounds_are_the_problem_s(job: JobResult):
     b = load_problem(POINT_MASS).bounds
     assert (job.bounds.lambda_min, job.bounds.lambda_max, job.bounds.phi) == (b.lambda_min, b.lambda_max, b.phi)
-    assert job.bounds.kind == "user"
+    assert job.bounds.kind is BoundsKind.GIVEN and job.bounds.kind == "given"
     assert job.bounds.source == "analytic point model"
 
 

@@ -7,10 +7,11 @@ from pathlib import Path
 
 import pytest
 
-from lyapforce.cli.tune import tune_problem
 from lyapforce.errors import InfeasibleError
 from lyapforce.sampled import max_sample_period
 from lyapforce.spec import SimulationSpec, load_problem
+from lyapforce.status import SamplePeriodStatus
+from lyapforce.workflow import design
 
 POINT = Path(__file__).resolve().parents[1] / "examples" / "point_mass.toml"
 
@@ -21,22 +22,24 @@ def _with_period(T: float):
 
 
 def test_design_meets_the_period_and_its_limit_lies_above_it():
-    run = tune_problem(_with_period(1e-3), show_progress=False)
-    assert run.result.certified
-    assert run.sampled is not None and run.sampled.verdict.stable
-    assert run.sampled.verdict.spectral_radius < 1.0
+    run = design(_with_period(1e-3), show_progress=False)
+    assert run.certified and run.tuned is not None and run.tuned.certified
+    assert run.sampled_tune is not None and run.sampled is not None and run.sampled.stable
+    assert run.sampled.spectral_radius < 1.0
+    assert run.sample_period in (SamplePeriodStatus.MET, SamplePeriodStatus.MET_KF_CAPPED)
     limit = max_sample_period(
-        run.result.gains, run.bounds, (run.problem.environment.stiffness_min, run.problem.environment.stiffness_max)
+        run.gains, run.plant, (run.problem.environment.stiffness_min, run.problem.environment.stiffness_max)
     )
     assert limit.max_period > 1e-3
 
 
 def test_continuous_design_skips_the_constraint():
-    run = tune_problem(_with_period(1e-3), show_progress=False, sample_period=False)
-    assert run.sampled is None
+    run = design(_with_period(1e-3), show_progress=False, sample_period=False)
+    assert run.sampled is None and run.sampled_tune is None
+    assert run.sample_period is SamplePeriodStatus.IGNORED
 
 
 def test_too_slow_a_controller_is_infeasible_and_says_what_to_relax():
     with pytest.raises(InfeasibleError, match="sample_period") as info:
-        tune_problem(_with_period(0.2), show_progress=False)
+        design(_with_period(0.2), show_progress=False)
     assert "simulation.sample_period" in info.value.blocking

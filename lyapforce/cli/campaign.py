@@ -1,7 +1,8 @@
 """``lyapforce campaign``: many runs over sampled uncertainty, on a Dask cluster.
 
 A thin layer over :func:`lyapforce.campaign.run_campaign`. Gains are chosen as for
-``lyapforce simulate`` (flags > ``[gains]`` > tuned).
+``lyapforce simulate`` (flags > ``[gains]`` > tuned), by the one workflow
+(:func:`lyapforce.workflow.design`).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ def print_campaign(result: Any, choice: Any) -> None:
     ----------
     result : CampaignResult
         The campaign.
-    choice : GainChoice
+    choice : Design
         Where the gains came from.
     """
     s = result.summary
@@ -112,6 +113,8 @@ def register(app: typer.Typer) -> None:
             out = to_dict(res)
             out["gain_source"] = choice.source
             out["certified"] = choice.certified
+            out["bounds_kind"] = choice.bounds.kind
+            out["sample_period_status"] = choice.sample_period
             emit_json(out)
             return
         print_campaign(res, choice)

@@ -14,8 +14,8 @@ import typer
 
 from ..spec import Gains, PlantBounds, load_problem, to_dict
 from ..synthesis import REPAIR_DISTANCE, RepairResult, repair
+from ..workflow import problem_bounds
 from ._common import emit_json, fail, guarded
-from .tune import problem_bounds
 
 __all__ = ["register", "render_repair", "repair_command"]
 
@@ -102,7 +102,7 @@ def repair_command(
         if flags:
             fail("give either PROBLEM.toml or --lambda-max/--phi, not both.")
         problem = load_problem(problem_file)
-        bounds, _ = problem_bounds(problem, show_progress=False if quiet else None)
+        bounds = problem_bounds(problem, show_progress=False if quiet else None).plant
         limits = problem.limits
         stiffness = (problem.environment.stiffness_min, problem.environment.stiffness_max)
         if robustness is None:

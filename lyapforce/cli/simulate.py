@@ -2,18 +2,19 @@
 
 A thin layer over :func:`lyapforce.simulate.simulate`. Gains: the ``--kp --kd --kf
 --ki`` flags override the problem's ``[gains]`` (a partial set replaces only the gains
-given), which override gains tuned for the problem by :func:`lyapforce.synthesis.tune`.
+given), which override gains tuned for the problem; all three through the one workflow,
+:func:`lyapforce.workflow.design`, so a run uses the gains ``lyapforce tune`` prints.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
 from ..spec import Gains, Problem
+from ..workflow import GAIN_NAMES, Design, design
 from ._common import emit_json, guarded, load_problem_arg, output_path
 
 __all__ = ["register", "resolve_gains", "GAIN_FLAG_HELP"]
@@ -26,8 +27,11 @@ GAIN_FLAG_HELP = {
 }
 
 
-def resolve_gains(problem: Problem, flags: dict[str, float | None], *, show_progress: bool | None = None) -> Any:
-    """The :class:`lyapforce.simulate.GainChoice` for a run: flags > ``[gains]`` > tuned.
+def resolve_gains(problem: Problem, flags: dict[str, float | None], *, show_progress: bool | None = None) -> Design:
+    """The design a run uses (:func:`lyapforce.workflow.design`): flags > ``[gains]`` > tuned.
+
+    A partial set of flags replaces only the gains given; the others are the problem's
+    ``[gains]`` or the tuned ones, exactly as ``lyapforce tune`` prints them.
 
     Parameters
     ----------
@@ -37,17 +41,14 @@ def resolve_gains(problem: Problem, flags: dict[str, float | None], *, show_prog
         ``{"kp": value or None, ...}`` from the command line.
     show_progress : bool, optional
         Progress bar of the bounds computation.
-    """
-    from ..simulate import choose_gains
 
+    Returns
+    -------
+    Design
+    """
     given = {k: float(v) for k, v in flags.items() if v is not None}
-    if len(given) == 4:
-        return choose_gains(problem, Gains(**given), show_progress=show_progress)
-    base = choose_gains(problem, show_progress=show_progress)
-    if not given:
-        return base
-    gains = dataclasses.replace(base.gains, **given)
-    return choose_gains(problem, gains, bounds=base.bounds)
+    gains = Gains(**given) if len(given) == len(GAIN_NAMES) else (given or None)
+    return design(problem, gains, show_progress=show_progress)
 
 
 def _fmt_vec(v: Any) -> str:
@@ -71,7 +72,7 @@ def print_summary(summary: Any, choice: Any) -> None:
     ----------
     summary : SimulationSummary
         The run.
-    choice : GainChoice
+    choice : Design
         Where the gains came from.
     """
     g = summary.gains
@@ -159,6 +160,13 @@ def register(app: typer.Typer) -> None:
             typer.echo(f"note: {sim_note}", err=True)
         choice = resolve_gains(prob, {"kp": kp, "kd": kd, "kf": kf, "ki": ki},
                                show_progress=False if quiet else None)
+        T = prob.simulation.sample_period
+        if sample_period is not None and sample_period != T and not quiet:
+            typer.echo(
+                f"note: the gains are designed and checked for the problem's sample period "
+                f"T = {T:g} s; this run uses T = {sample_period:g} s.",
+                err=True,
+            )
         sensor = SensorModel(noise_std=noise, filter_time_constant=sensor_filter, seed=seed)
         res = simulate(
             prob, choice.gains, controller=controller, scenario=scenario, rho=choice.rho,
@@ -172,6 +180,8 @@ def register(app: typer.Typer) -> None:
             out = res.to_dict()
             out["gain_source"] = choice.source
             out["certified"] = choice.certified
+            out["bounds_kind"] = choice.bounds.kind
+            out["sample_period_status"] = choice.sample_period
             if choice.note:
                 out["note"] = choice.note
             emit_json(out)

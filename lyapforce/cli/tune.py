@@ -1,164 +1,69 @@
 """``lyapforce tune``: design certified gains for a problem file (default: the built-in problem).
 
-The command body calls :func:`tune_problem` (bounds, then :func:`lyapforce.synthesis.tune`),
-which returns a :class:`TuneRun`; printing is separate (:func:`render_tune`), so further
-outputs (e.g. a ``--report DIR`` option) can be added on the same result.
+The command body calls the one workflow, :func:`lyapforce.workflow.design` (bounds, then tune
+with the controller's sample period as a constraint), which returns a
+:class:`~lyapforce.workflow.Design`; printing is separate (:func:`render_tune`), and
+``--report DIR`` runs the main job on the same design.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import replace
 from pathlib import Path
-from typing import Any
 
 import typer
 
-from ..spec import PlantBounds, Problem, to_dict
-from ..synthesis import TuneResult, tune
+from ..spec import to_dict
+from ..status import BoundsKind, SamplePeriodStatus
+from ..workflow import Design, design
 from ._common import emit_json, guarded, load_problem_arg
 
-__all__ = ["register", "TuneRun", "problem_bounds", "tune_problem", "render_tune", "tune_command", "write_tune_report"]
-
-
-@dataclass(frozen=True, eq=False)
-class TuneRun:
-    """A problem, the bounds used and the design.
-
-    Attributes
-    ----------
-    problem : Problem
-        The problem solved.
-    bounds : PlantBounds
-        λ_m, λ_M, Φ used (the ``[bounds]`` table or computed from ``[robot]`` + ``[workspace]``).
-    bounds_kind : str
-        ``"given"`` or the kind reported by :func:`lyapforce.bounds.plant_bounds_for`.
-    result : TuneResult
-        The design.
-    sampled : SampledTuneResult or None
-        The sampled-data verdict at T when the period was a constraint.
-    bounds_result : BoundsResult or None
-        The full bound search (where the extremes occur), reused by ``--report``.
-    """
-
-    problem: Problem
-    bounds: PlantBounds
-    bounds_kind: str
-    result: TuneResult
-    sampled: Any = None
-    bounds_result: Any = None
-
-
-def problem_bounds(problem: Problem, *, show_progress: bool | None = None) -> tuple[PlantBounds, str]:
-    """The plant bounds of a problem: its ``[bounds]`` table, or computed from the robot.
-
-    Parameters
-    ----------
-    problem : Problem
-        The problem.
-    show_progress : bool, optional
-        Progress bar of the bound search (None: when stderr is a terminal).
-
-    Returns
-    -------
-    (PlantBounds, str)
-        The bounds and their kind (``"given"``, or e.g. ``"sampled estimate"``).
-    """
-    if problem.bounds is not None:
-        return problem.bounds, "given"
-    from ..bounds import plant_bounds_for
-
-    res = plant_bounds_for(problem, show_progress=show_progress)
-    return res.to_plant_bounds(), str(res.kind)
-
-
-def tune_problem(
-    problem: Problem,
-    *,
-    show_progress: bool | None = None,
-    solver: str = "CLARABEL",
-    sample_period: bool = True,
-) -> TuneRun:
-    """Bounds, then :func:`lyapforce.synthesis.tune` with the problem's limits, stiffness, design.
-
-    Parameters
-    ----------
-    problem : Problem
-        The problem.
-    show_progress : bool, optional
-        Progress bar of the bound search.
-    solver : str
-        ``"CLARABEL"`` or ``"SCS"``.
-    sample_period : bool
-        Require the sampled-data loop at ``simulation.sample_period`` (when > 0) to be stable
-        (:func:`lyapforce.sampled.tune_sampled`); False designs for continuous time only.
-
-    Returns
-    -------
-    TuneRun
-    """
-    from ..bounds import plant_bounds_for
-
-    bounds_result = plant_bounds_for(problem, show_progress=show_progress)
-    if problem.bounds is not None:
-        bounds, kind = problem.bounds, "given"
-    else:
-        bounds, kind = bounds_result.to_plant_bounds(), str(bounds_result.kind)
-    if problem.simulation.sample_period > 0 and sample_period:
-        # Issue 7: the controller's period T (simulation.sample_period) as a design constraint.
-        from ..sampled import SamplePeriodConstraint, tune_sampled
-
-        constraint = SamplePeriodConstraint.from_problem(problem, bounds)
-        st = tune_sampled(
-            bounds, problem.limits, stiffness=problem.environment, design=problem.design,
-            constraint=constraint, solver=solver,
-        )
-        return TuneRun(problem=problem, bounds=bounds, bounds_kind=kind, result=st.tune, sampled=st,
-                       bounds_result=bounds_result)
-    res = tune(bounds, problem.limits, stiffness=problem.environment, design=problem.design, solver=solver)
-    return TuneRun(problem=problem, bounds=bounds, bounds_kind=kind, result=res, bounds_result=bounds_result)
+__all__ = ["register", "render_tune", "tune_command", "tune_json", "write_tune_report"]
 
 
 def _g(v: float) -> str:
     return "inf" if math.isinf(v) else f"{v:.6g}"
 
 
-def _sampled_line(run: TuneRun) -> str:
-    st = run.sampled
-    if st is None:
-        return "sample period: not a constraint (continuous-time design)"
-    v = st.verdict
+def _sampled_line(d: Design) -> str:
+    v, st = d.sampled, d.sampled_tune
+    if v is None or st is None:
+        return f"sample period ({d.sample_period}): {d.sample_period.describe()}"
     text = (
         f"sample period T = {_g(v.sample_period)} s{' with one-sample delay' if v.delay else ''}: "
         f"sampled-data loop stable, spectral radius {v.spectral_radius:.6g} ({v.samples} (B, k) vertices)"
     )
-    if st.rounds > 1:
+    if d.sample_period is SamplePeriodStatus.MET_KF_CAPPED:
         text += f"; k_F capped at {_g(st.kf_max_used)} to meet it ({st.rounds} designs)"
     return text
 
 
-def render_tune(run: TuneRun) -> str:
-    """Human-readable summary of a :class:`TuneRun`: gains, ρ, margins, objective, active limits.
+def render_tune(run: Design) -> str:
+    """Human-readable summary of a tuned :class:`~lyapforce.workflow.Design`.
+
+    Gains, ρ, margins, objective, active limits, the sample-period verdict.
 
     Parameters
     ----------
-    run : TuneRun
-        The run.
+    run : Design
+        The design (its gains tuned: ``run.tuned`` is set).
 
     Returns
     -------
     str
     """
-    r, b, g = run.result, run.bounds, run.result.gains
+    assert run.tuned is not None, "render_tune shows a tuned design"
+    r, b, g = run.tuned, run.plant, run.tuned.gains
     m = r.check.margins
     lim = r.limits
     kmin, kmax = r.stiffness
     lines = [
         f"problem: {run.problem.name}",
-        f"bounds ({run.bounds_kind}): λ_M = {_g(b.lambda_max)} kg, Φ = {_g(b.phi)} kg"
+        f"bounds ({run.bounds.kind}): λ_M = {_g(b.lambda_max)} kg, Φ = {_g(b.phi)} kg"
         + ("" if b.lambda_min is None else f", λ_m = {_g(b.lambda_min)} kg")
         + f"; stiffness k in [{_g(kmin)}, {_g(kmax)}] N/m",
-        *_bounds_note(run.bounds_kind),
+        *_bounds_note(run.bounds.kind),
         "",
         "gains (certified):",
         f"  k_P = {_g(g.kp):>12} N/m     limits [{_g(lim.kp.lo)}, {_g(lim.kp.hi)}]",
@@ -191,14 +96,11 @@ def render_tune(run: TuneRun) -> str:
     return "\n".join(lines)
 
 
-def _bounds_note(kind: str) -> list[str]:
+def _bounds_note(kind: BoundsKind) -> list[str]:
     """A warning line when the bounds the certificate rests on are not given or proved."""
-    if kind in ("given", "user", "guaranteed"):
+    if kind.proved:
         return []
-    return [
-        f"NOTE: these bounds are a {kind} (sampled over the workspace, not proved): the certificate "
-        "holds for the robot only if its true λ_M, Φ (and λ_m) lie within them."
-    ]
+    return [f"NOTE: these bounds are a {kind}: {kind.describe()}"]
 
 
 @guarded
@@ -220,36 +122,59 @@ def tune_command(
     if report is not None:
         _check_report_dir(report)
     problem = load_problem_arg(problem_file)
-    run = tune_problem(problem, show_progress=False if quiet else None, solver=solver, sample_period=not continuous)
+    if problem.gains is not None:
+        # `tune` designs: a [gains] table is what it would replace (simulate, campaign and
+        # report use the table's gains).
+        problem = replace(problem, gains=None)
+        if not quiet:
+            typer.echo("note: the problem's [gains] are not used by tune; it designs new ones.", err=True)
+    run = design(problem, show_progress=False if quiet else None, solver=solver, sample_period=not continuous)
     if as_json:
-        emit_json(
-            {
-                "problem": run.problem.name,
-                "bounds": to_dict(run.bounds),
-                "bounds_kind": run.bounds_kind,
-                "gains": to_dict(run.result.gains),
-                "rho": run.result.rho,
-                "certified": run.result.certified,
-                "force_rate": run.result.force_rate,
-                "force_rate_max": run.result.force_rate_max,
-                "margins": to_dict(run.result.check.margins),
-                "decay_rate": to_dict(run.result.decay_rate),
-                "active_limits": list(run.result.active_limits),
-                "objective": run.result.objective,
-                "robustness_required": run.result.robustness_required,
-                "stats": to_dict(run.result.stats),
-                "inaccurate": run.result.inaccurate,
-                "check": to_dict(run.result.check),
-                "robust_check": to_dict(run.result.robust_check),
-                "sampled": None if run.sampled is None else to_dict(run.sampled.verdict),
-            }
-        )
+        emit_json(tune_json(run))
     else:
         typer.echo(render_tune(run))
     if report is not None:
         files = write_tune_report(run, report, problem_file=problem_file, quiet=quiet)
         # With --json, stdout holds only the JSON document: the paths go to stderr.
         typer.echo(f"report written to {files.html} and {files.pdf}", err=as_json)
+
+
+def tune_json(run: Design) -> dict:
+    """The JSON document of ``lyapforce tune --json`` for a tuned design.
+
+    Parameters
+    ----------
+    run : Design
+        The design (``run.tuned`` set).
+
+    Returns
+    -------
+    dict
+    """
+    r = run.tuned
+    assert r is not None, "tune_json shows a tuned design"
+    return {
+        "problem": run.problem.name,
+        "bounds": to_dict(run.plant),
+        "bounds_kind": run.bounds.kind,
+        "gains": to_dict(run.gains),
+        "rho": run.rho,
+        "certified": run.certified,
+        "gain_source": run.source,
+        "force_rate": r.force_rate,
+        "force_rate_max": r.force_rate_max,
+        "margins": to_dict(r.check.margins),
+        "decay_rate": to_dict(r.decay_rate),
+        "active_limits": list(r.active_limits),
+        "objective": r.objective,
+        "robustness_required": r.robustness_required,
+        "stats": to_dict(r.stats),
+        "inaccurate": r.inaccurate,
+        "check": to_dict(r.check),
+        "robust_check": to_dict(r.robust_check),
+        "sample_period_status": run.sample_period,
+        "sampled": None if run.sampled is None else to_dict(run.sampled),
+    }
 
 
 def _check_report_dir(path: Path) -> None:
@@ -263,14 +188,14 @@ def _check_report_dir(path: Path) -> None:
 
 
 def write_tune_report(
-    run: TuneRun, out_dir: Path, *, problem_file: Path | None = None, quiet: bool = False, quick: bool = False
+    run: Design, out_dir: Path, *, problem_file: Path | None = None, quiet: bool = False, quick: bool = False
 ):
     """The main job on ``run``'s problem, reusing its bounds and design, written to ``out_dir``.
 
     Parameters
     ----------
-    run : TuneRun
-        The bounds and design of :func:`tune_problem` (not computed again).
+    run : Design
+        The bounds and design of :func:`lyapforce.workflow.design` (not computed again).
     out_dir : Path
         Folder for ``report.html`` and ``report.pdf`` (created when missing).
     problem_file : Path, optional
@@ -291,7 +216,7 @@ def write_tune_report(
     command = "lyapforce tune" + ("" if problem_file is None else f" {problem_file}") + f" --report {out_dir}"
     job = run_job(
         run.problem, show_progress=False if quiet else None, quick=quick, source=source, command=command,
-        bounds_result=run.bounds_result, designed=run.sampled if run.sampled is not None else run.result,
+        designed=run,
     )
     return write_reports(job, out_dir)
 

@@ -1,0 +1,265 @@
+"""The one workflow from a problem to its gains: problem → bounds → design.
+
+Every command (``tune``, ``simulate``, ``campaign``, ``report``, ``repair``), the simulation
+helpers and the main job (:func:`lyapforce.job.run_job`) get their bounds and gains here, so
+that they cannot disagree on them:
+
+1. **bounds** (:func:`problem_bounds`) — the problem's ``[bounds]`` table as given, or λ_m,
+   λ_M and Φ of (28), (37) computed over ``[workspace]`` for ``[robot]``
+   (:func:`lyapforce.bounds.plant_bounds_for`), with their :class:`~lyapforce.status.BoundsKind`;
+2. **gains** (:func:`design`) — given (by the caller, or in the problem's ``[gains]``) and
+   checked (:func:`lyapforce.conditions.check`), or tuned (:func:`lyapforce.synthesis.tune`);
+3. **the sample-period rule**, stated once: when ``simulation.sample_period`` T > 0 the
+   sampled-data loop at T is a design constraint for tuned gains
+   (:func:`lyapforce.sampled.tune_sampled`) and a check for given ones
+   (:meth:`lyapforce.sampled.SamplePeriodConstraint.verdict`); T = 0 is continuous time.
+
+Import direction: this module sits above ``spec``/``conditions``/``bounds``/``synthesis``/
+``sampled`` and below ``simulate``, ``campaign``, ``job``, ``report`` and ``cli``; it imports
+none of those. (``sampled``, and through it python-control, is imported only when T > 0, so
+that ``import lyapforce.simulate`` stays light.)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
+
+from .bounds import BoundsResult, plant_bounds_for
+from .conditions import CheckResult, check
+from .errors import SpecError
+from .spec import Gains, PlantBounds, Problem
+from .status import BoundsKind, GainSource, SamplePeriodStatus, Verdict
+from .synthesis import TuneResult, tune
+
+if TYPE_CHECKING:  # pragma: no cover - typing only
+    from .sampled import SampledTuneResult, SampledVerdict
+
+__all__ = ["ProblemBounds", "Design", "problem_bounds", "design", "GAIN_NAMES"]
+
+#: Names of the gains of the law (16), as in :class:`lyapforce.spec.Gains`.
+GAIN_NAMES = ("kp", "kd", "kf", "ki")
+
+
+@dataclass(frozen=True, eq=False)
+class ProblemBounds:
+    """The plant bounds a problem's certificate rests on, with how they were obtained.
+
+    Attributes
+    ----------
+    plant : PlantBounds
+        λ_m, λ_M, Φ (kg) used by the certificate: the ``[bounds]`` table as given (its
+        ``source`` kept), or those of ``result``.
+    kind : BoundsKind
+        ``given``, ``sampled estimate`` or ``guaranteed``; :meth:`BoundsKind.describe` says
+        what the certificate then rests on.
+    result : BoundsResult
+        The bound search of :func:`lyapforce.bounds.plant_bounds_for` (where each extreme
+        occurs); for given bounds, the table wrapped as it is.
+    """
+
+    plant: PlantBounds
+    kind: BoundsKind
+    result: BoundsResult
+
+
+@dataclass(frozen=True, eq=False)
+class Design:
+    """A problem's bounds and gains, the certificate's verdict and ρ, and where they came from.
+
+    Attributes
+    ----------
+    problem : Problem
+        The problem designed for.
+    bounds : ProblemBounds
+        The bounds and their kind.
+    gains : Gains
+        The gains of the law (16).
+    source : GainSource
+        ``given`` (by the caller), ``problem`` (its ``[gains]``) or ``tuned``.
+    check : CheckResult
+        :func:`lyapforce.conditions.check` of the gains at the design's ρ (for tuned gains,
+        ``tuned.check``).
+    rho : float or None
+        ρ of the certificate, 1/s (the design's for tuned gains; the problem's
+        ``design.rho`` or the check's rule for given ones); None when not certified, since V
+        of (29) is then not the proof's function.
+    tuned : TuneResult or None
+        The design of :func:`lyapforce.synthesis.tune` (None for given gains).
+    sample_period : SamplePeriodStatus
+        What was required and found at the controller's period T.
+    sampled : SampledVerdict or None
+        The sampled-data verdict of the gains at T (None when T = 0 or not checked).
+    sampled_tune : SampledTuneResult or None
+        The T-constrained design (:func:`lyapforce.sampled.tune_sampled`), when one ran.
+    """
+
+    problem: Problem
+    bounds: ProblemBounds
+    gains: Gains
+    source: GainSource
+    check: CheckResult
+    rho: float | None
+    tuned: TuneResult | None = None
+    sample_period: SamplePeriodStatus = SamplePeriodStatus.CONTINUOUS
+    sampled: SampledVerdict | None = None
+    sampled_tune: SampledTuneResult | None = None
+
+    @property
+    def certified(self) -> bool:
+        """Whether the numeric certificate holds for these gains and bounds."""
+        return bool(self.check.certified)
+
+    @property
+    def verdict(self) -> Verdict:
+        """:attr:`certified` as a :class:`~lyapforce.status.Verdict`."""
+        return Verdict.CERTIFIED if self.certified else Verdict.NOT_CERTIFIED
+
+    @property
+    def plant(self) -> PlantBounds:
+        """The plant bounds the certificate rests on (``bounds.plant``)."""
+        return self.bounds.plant
+
+    @property
+    def note(self) -> str:
+        """One line for a person when something is amiss (uncertified, unstable at T), else ``""``."""
+        parts = []
+        if not self.certified:
+            parts.append("not certified for the plant bounds: V(t) is not the proof's function")
+        if self.sample_period is SamplePeriodStatus.VIOLATED:
+            parts.append(f"sampled-data loop unstable at T = {self.problem.simulation.sample_period:g} s")
+        return "; ".join(parts)
+
+
+def problem_bounds(problem: Problem, *, show_progress: bool | None = None) -> ProblemBounds:
+    """Step 1: the plant bounds of a problem, as given or computed, with their kind.
+
+    Parameters
+    ----------
+    problem : Problem
+        Its ``[bounds]`` table, or ``[robot]`` + ``[workspace]`` to bound over (28), (37).
+    show_progress : bool, optional
+        Progress bar of the bound search (None: when stderr is a terminal).
+
+    Returns
+    -------
+    ProblemBounds
+    """
+    result = plant_bounds_for(problem, show_progress=show_progress)
+    plant = problem.bounds if problem.bounds is not None else result.to_plant_bounds()
+    return ProblemBounds(plant=plant, kind=BoundsKind(result.kind), result=result)
+
+
+def _given_gains(problem: Problem, gains: Gains | Mapping[str, float] | None) -> tuple[Gains | None, GainSource]:
+    """The gains to check (None: to tune) and their source; a partial mapping overrides."""
+    if gains is None:
+        return problem.gains, (GainSource.PROBLEM if problem.gains is not None else GainSource.TUNED)
+    if isinstance(gains, Gains):
+        return gains, GainSource.GIVEN
+    unknown = sorted(set(gains) - set(GAIN_NAMES))
+    if unknown:
+        raise SpecError("gains", f"unknown gain(s) {', '.join(unknown)}; use {', '.join(GAIN_NAMES)}.")
+    if not gains:
+        return _given_gains(problem, None)
+    return None, GainSource.GIVEN  # partial: completed from the base design by design()
+
+
+def design(
+    problem: Problem,
+    gains: Gains | Mapping[str, float] | None = None,
+    *,
+    bounds: ProblemBounds | None = None,
+    sample_period: bool = True,
+    solver: str = "CLARABEL",
+    show_progress: bool | None = None,
+) -> Design:
+    """Steps 1–3: bounds, then the gains (given and checked, or tuned), with T as the rule says.
+
+    Gains precedence: ``gains`` > the problem's ``[gains]`` > tuned. A partial mapping
+    (e.g. ``{"ki": 5.0}`` from command-line flags) replaces only those gains of the design
+    the problem would otherwise get.
+
+    Sample-period rule (``T = problem.simulation.sample_period``): T = 0 — continuous, no
+    constraint; tuned gains with T > 0 — the sampled-data loop at T is a design constraint
+    (:func:`lyapforce.sampled.tune_sampled`); given gains with T > 0 — it is checked and
+    reported (:attr:`Design.sample_period` is ``violated`` when it fails; the gains are still
+    used). ``sample_period=False`` designs or checks for continuous time only (``ignored``).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (bounds or robot and workspace, limits, design, stiffness, T).
+    gains : Gains or mapping of str to float, optional
+        Gains to use instead of the problem's, or some of them (keys ``kp``, ``kd``, ``kf``,
+        ``ki``).
+    bounds : ProblemBounds, optional
+        Bounds already obtained for this problem (:func:`problem_bounds`); default: obtained here.
+    sample_period : bool
+        Apply the sample-period rule (default); False ignores ``simulation.sample_period``.
+    solver : str
+        ``"CLARABEL"`` or ``"SCS"``, for tuning.
+    show_progress : bool, optional
+        Progress bar of the bound search.
+
+    Returns
+    -------
+    Design
+
+    Raises
+    ------
+    LyapforceError
+        Bad problem or gains, singular workspace, or no certified gains within the limits
+        (:class:`~lyapforce.errors.InfeasibleError`, also when no design meets T).
+    """
+    if bounds is None:
+        bounds = problem_bounds(problem, show_progress=show_progress)
+    chosen, source = _given_gains(problem, gains)
+    if chosen is None and source is GainSource.GIVEN:
+        assert isinstance(gains, Mapping)
+        base = design(problem, bounds=bounds, sample_period=sample_period, solver=solver)
+        chosen = replace(base.gains, **{k: float(v) for k, v in gains.items()})
+    pb = bounds.plant
+    env = problem.environment
+    stiffness = (env.stiffness_min, env.stiffness_max)
+    T = float(problem.simulation.sample_period)
+    constrained = T > 0 and sample_period
+    constraint = None
+    if constrained:
+        from .sampled import SamplePeriodConstraint
+
+        constraint = SamplePeriodConstraint.from_problem(problem, pb)
+
+    if chosen is not None:
+        chk = check(chosen, pb, rho=problem.design.rho, stiffness=stiffness)
+        status, verdict = _status_without_design(T, sample_period)
+        if constraint is not None:
+            verdict = constraint.verdict(chosen)
+            status = SamplePeriodStatus.MET if verdict.stable else SamplePeriodStatus.VIOLATED
+        rho = float(chk.rho) if chk.certified and chk.rho is not None else None
+        return Design(problem, bounds, chosen, source, chk, rho, None, status, verdict, None)
+
+    if constraint is not None:
+        from . import sampled
+
+        st = sampled.tune_sampled(
+            pb, problem.limits, stiffness=stiffness, design=problem.design, constraint=constraint,
+            solver=solver,
+        )
+        status = SamplePeriodStatus.MET if st.rounds == 1 else SamplePeriodStatus.MET_KF_CAPPED
+        res = st.tune
+        return Design(problem, bounds, res.gains, source, res.check, _tuned_rho(res), res, status,
+                      st.verdict, st)
+    res = tune(pb, problem.limits, stiffness=stiffness, design=problem.design, solver=solver)
+    status, _ = _status_without_design(T, sample_period)
+    return Design(problem, bounds, res.gains, source, res.check, _tuned_rho(res), res, status)
+
+
+def _tuned_rho(res: TuneResult) -> float | None:
+    """The design's ρ when its check certifies it (tune raises otherwise), else None."""
+    return float(res.rho) if res.check.certified else None
+
+
+def _status_without_design(T: float, sample_period: bool) -> tuple[SamplePeriodStatus, None]:
+    """The status when T does not constrain: continuous time, or the rule switched off."""
+    return (SamplePeriodStatus.CONTINUOUS if T <= 0 else SamplePeriodStatus.IGNORED), None
