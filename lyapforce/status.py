@@ -50,8 +50,9 @@ class BoundsKind(Described):
     )
     SAMPLED = (
         "sampled estimate",
-        "Bounds found by sampling the workspace and refining locally: an estimate, not a proof; "
-        "the true extremes may lie slightly beyond the values found.",
+        "Bounds found by sampling the workspace and refining locally: an estimate, not a proof. "
+        "The certificate holds for the robot only if its true λ_m, λ_M and Φ lie within them, "
+        "and the true extremes may lie slightly beyond the values found.",
         "Keep a margin: design.robustness_min > 1 certifies the gains for λ_M and Φ that much larger.",
     )
     GUARANTEED = (

@@ -192,3 +192,30 @@ def test_raw_bounds_have_one_name():
     assert plant_bounds_for(prob).kind is BoundsKind.GIVEN
     assert problem_bounds(prob).kind == "given"
     assert problem_bounds(default_problem(), show_progress=False).kind is BoundsKind.SAMPLED
+
+
+def _package_imports(module: str) -> set[str]:
+    """Modules of the package that ``lyapforce/<module>.py`` imports, at top level or lazily."""
+    import ast
+
+    tree = ast.parse((ROOT / "lyapforce" / f"{module}.py").read_text(encoding="utf-8"))
+    level = 1 + module.count("/")  # `from ..x` in lyapforce/cli/ names lyapforce.x
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.level == level:
+            found |= {node.module.split(".")[0]} if node.module else {a.name for a in node.names}
+    return found
+
+
+def test_imports_flow_one_way_through_the_workflow():
+    above = {"simulate", "campaign", "job", "report", "cli", "plots"}
+    assert not _package_imports("workflow") & above
+    assert "workflow" in _package_imports("simulate") and "job" not in _package_imports("simulate")
+    assert {"workflow", "simulate"} <= _package_imports("job")
+    for command in ("tune", "simulate", "campaign", "repair"):
+        used = _package_imports(f"cli/{command}")
+        assert "bounds" not in used and "sampled" not in used, f"cli/{command} bypasses the workflow"
+        # repair calls synthesis.repair (the nearest certified gains), not the design steps.
+        assert "synthesis" not in used or command == "repair", f"cli/{command} bypasses the workflow"
+    assert "workflow" in _package_imports("cli/tune") and "workflow" in _package_imports("cli/repair")
+    assert "workflow" in _package_imports("cli/simulate")
