@@ -55,7 +55,7 @@ from .conditions import (
     jacobi_scaled,
     linearized_decay_rate,
 )
-from .errors import LyapforceError
+from .errors import LyapforceError, SpecError
 from .linear import linearized_verdict, region_comparison
 from .polytopic import max_decay_rate
 from .robots import load_robot
@@ -1267,6 +1267,8 @@ def run_job(
         From any stage (bad problem, singular workspace, infeasible design, ...).
     """
     settings = QUICK if quick else FULL
+    if designed is not None and designed.problem is not problem and designed.problem != problem:
+        raise SpecError("designed", "the design was made for another problem; pass that problem, or no design.")
     if command is None:
         command = default_command(source)
     if source is None:

@@ -219,3 +219,13 @@ def test_imports_flow_one_way_through_the_workflow():
         assert "synthesis" not in used or command == "repair", f"cli/{command} bypasses the workflow"
     assert "workflow" in _package_imports("cli/tune") and "workflow" in _package_imports("cli/repair")
     assert "workflow" in _package_imports("cli/simulate")
+
+
+def test_the_job_refuses_a_design_made_for_another_problem():
+    from lyapforce.errors import SpecError
+    from lyapforce.job import run_job
+
+    made = design(load_problem(POINT))
+    other = dataclasses.replace(load_problem(POINT), name="another")
+    with pytest.raises(SpecError, match="another problem"):
+        run_job(other, designed=made, show_progress=False, quick=True)

@@ -100,7 +100,7 @@ def _bounds_note(kind: BoundsKind) -> list[str]:
     """A warning line when the bounds the certificate rests on are not given or proved."""
     if kind.proved:
         return []
-    return [f"NOTE ({kind}): {kind.describe()}"]
+    return [f"NOTE: these bounds are a {kind}, not proved. {kind.describe()}"]
 
 
 @guarded
