@@ -382,7 +382,7 @@ def test_integrator_convergence_order(ur5, integrator, order):
 
 
 def test_tuned_gains_on_the_ur5_default_converge(ur5):
-    """The issue's acceptance run with the designed gains: choose_gains -> synthesis.tune."""
+    """The issue's acceptance run with the designed gains: choose_gains -> workflow.design."""
     from lyapforce.simulate import choose_gains
 
     choice = choose_gains(default_problem(), show_progress=False)

@@ -163,7 +163,7 @@ def register(app: typer.Typer) -> None:
         T = prob.simulation.sample_period
         if sample_period is not None and sample_period != T and not quiet:
             typer.echo(
-                f"note: the gains are designed and checked for the problem's sample period "
+                f"note: the gains were chosen and checked for the problem's sample period "
                 f"T = {T:g} s; this run uses T = {sample_period:g} s.",
                 err=True,
             )
