@@ -1,13 +1,21 @@
-r"""Gain design as semidefinite programs: :func:`tune` and :func:`repair` (cvxpy + Clarabel).
+r"""Gain design as semidefinite programs: :func:`tune` and :func:`repair` (Clarabel, or SCS via cvxpy).
 
 For a **fixed** ρ every block behind the certificate is affine in the gains — the −V̇ bound
 matrix Q38 of (38), the (ẋ, e) block of (40) at ``β = γλ_M`` and the s-block of (40) — so
-"the certificate holds" is a set of 2×2 linear matrix inequalities: an SDP. ρ enters through
-cvxpy Parameters (DPP), so a sweep over ρ re-solves one compiled problem.
+"the certificate holds" is a set of 2×2 linear matrix inequalities: an SDP. ρ is searched
+outside the SDP (bisection, grid and golden section), one small SDP per step.
 
 The LMIs are **not typed in**: each entry of ``lyapforce.symbolic.derive().blocks`` is split
 with sympy into ``c₀ + Σ_g c_g · g`` (g the gains; a non-affine entry is refused), and the
-coefficients, lambdified in ρ, λ_M, Φ, β, become Parameter values.
+coefficients, lambdified in ρ, λ_M, Φ, β, are evaluated per SDP.
+
+No state is kept between solves: each SDP is a value (:class:`_SDP`: the design data, the
+LMI coefficients at one ρ, the rate or the repair target) and its solution depends on it
+alone. With Clarabel the SDP's conic form (``b − A z`` in zero, nonnegative, second-order and
+2×2 PSD-triangle cones) is handed to the solver directly, which skips cvxpy's
+canonicalisation (≈ 10× the solve itself for these 5-variable problems); the same SDPs
+written in cvxpy (DPP, compiled once, every Parameter set per solve) are the reference path,
+used for SCS and checked against the direct path in the tests.
 
 Every LMI carries a relative margin, ``M ⪰ ε · Diag(M)`` with ε =
 :data:`~lyapforce.tolerances.SYNTHESIS_LMI_MARGIN` (invariant under diagonal rescaling, so
@@ -168,136 +176,374 @@ def _affine_blocks() -> dict[str, _AffineBlock]:
     return out
 
 
-# --------------------------------------------------------------------------- the cvxpy model
-class _Model:
-    """Decision vector, Parameters and the compiled problems shared by tune and repair.
+# --------------------------------------------------------------------------- SDP data (values)
+#: The four margin LMIs ``M ⪰ ε Diag(M)`` and the block each is built from.
+_LMIS: tuple[tuple[str, str], ...] = (
+    ("Q38", "Q38"),
+    ("P40_xe_max", "P40_xe"),
+    ("P40_xe_min", "P40_xe"),
+    ("P40_s", "P40_s"),
+)
+#: The kinds of SDP solved: feasibility at a rate ω, largest dissipation margin t at ω,
+#: smallest k_F keeping the margin, and the repair distances.
+_KINDS = ("feasible", "dissipation", "min_kf", "l1", "l2", "linf")
 
-    The gains are ``g = s ⊙ x`` with x the decision vector and s a per-gain scale
-    (Parameters), so that x is O(1); each LMI is diagonally rescaled (a congruence, which
-    changes neither its sign nor ``M ⪰ ε Diag(M)``) to entries of order one.
+
+@dataclass(frozen=True, eq=False)
+class _Design:
+    """What stays fixed while ρ moves: bounds, γ, the LMI margin ε and the variable scaling.
+
+    The gains are ``g = s ⊙ x`` with x the decision vector and s a per-gain scale, so that x is
+    O(1); each LMI is diagonally rescaled (a congruence, which changes neither its sign nor
+    ``M ⪰ ε Diag(M)``) to entries of order one. A value: every SDP is built from it alone.
     """
 
-    LMIS = ("Q38", "P40_xe_max", "P40_xe_min", "P40_s")
+    bounds: PlantBounds
+    gamma: float
+    eps: float
+    scale: np.ndarray  # (4,) s
+    lo: np.ndarray  # (4,) limits.lo / s
+    hi: np.ndarray  # (4,) limits.hi / s
+    ref: np.ndarray  # (4,) reference gains for the row scaling of the LMIs
 
-    def __init__(self, eps: float = _EPS) -> None:
+    @property
+    def rho_per_rate(self) -> float:
+        """ρ used for a target rate ω: the smallest the (42) margin admits, plus ε."""
+        return (1.0 + self.eps) / (1.0 - self.eps) ** 2
+
+
+def _design(
+    bounds: PlantBounds,
+    limits: GainLimits,
+    gamma: float,
+    *,
+    eps: float = _EPS,
+    center: np.ndarray | None = None,
+) -> _Design:
+    """The :class:`_Design` of bounds, limits and γ; ``center`` (physical gains) sets the scaling.
+
+    Without ``center`` each gain is scaled by the geometric mean of its limits (k_F by that of
+    1 + k_F), so that the decision vector is O(1) wherever the optimum lies.
+    """
+    lo = np.array([getattr(limits, n).lo for n in GAIN_NAMES])
+    hi = np.array([getattr(limits, n).hi for n in GAIN_NAMES])
+    if center is None:
+        scale = np.sqrt(np.maximum(lo, 1e-6 * hi) * hi)
+        scale[2] = math.sqrt((1.0 + lo[2]) * (1.0 + hi[2]))
+    else:
+        scale = np.array(center, dtype=float)
+        scale[2] = 1.0 + scale[2]
+    return _Design(
+        bounds=bounds, gamma=float(gamma), eps=float(eps), scale=scale,
+        lo=lo / scale, hi=hi / scale, ref=np.clip(scale, lo, hi),
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class _LMIData:
+    """The affine coefficients (in x) of the margin LMIs and of the dissipation block at one ρ.
+
+    ``lmis[i]`` is ``(5, 2, 2)``: ``c₀ + Σ c_i x_i`` is the symmetric matrix that must be ⪰ 0
+    (the margin ``− ε Diag`` already subtracted); ``diss`` is ``D⁻¹ Q38 D⁻¹`` at the nominal
+    bounds divided by ``diss_scale``, so that its λ_min (the variable t) is O(1).
+    """
+
+    rho: float
+    lmis: tuple[np.ndarray, ...]
+    diss: np.ndarray
+
+
+def _coefficients(d: _Design, block: str, *, normalise: bool = True, **data: Any) -> np.ndarray:
+    """Coefficients of one block in the decision vector x, optionally row-scaled to O(1)."""
+    c = _affine_blocks()[block].coefficients(**data)  # (5, 2, 2) in physical gains
+    c[1:] *= d.scale[:, None, None]
+    if normalise:
+        # size of each diagonal entry near the reference gains, without cancellation
+        xr = np.abs(d.ref / d.scale)
+        diag = np.abs(np.diagonal(c[0])) + xr @ np.abs(np.diagonal(c[1:], axis1=1, axis2=2))
+        S = 1.0 / np.sqrt(np.where(diag > 0, diag, 1.0))
+        c = c * np.outer(S, S)[None]
+    return 0.5 * (c + np.swapaxes(c, 1, 2))
+
+
+def _lmi_data(d: _Design, rho: float, diss_scale: float = 1.0) -> _LMIData:
+    """The LMIs of (38) and (40) at ρ, λ_M and Φ multiplied by γ (a pure function of its inputs)."""
+    b = d.bounds
+    lM, phi = d.gamma * b.lambda_max, d.gamma * b.phi
+    lm = b.lambda_min if b.lambda_min is not None else b.lambda_max
+    data = {
+        "Q38": dict(rho=rho, lambda_max=lM, phi=phi),
+        "P40_xe_max": dict(rho=rho, beta=lM),
+        "P40_xe_min": dict(rho=rho, beta=lm),
+        "P40_s": dict(rho=rho),
+    }
+    eye = np.eye(2)[None]
+    lmis = []
+    for key, block in _LMIS:
+        c = _coefficients(d, block, **data[key])
+        lmis.append(c - d.eps * c * eye)  # M − ε Diag(M), coefficient by coefficient
+    diss = _coefficients(d, "Q38_scaled", normalise=False, rho=rho, lambda_max=b.lambda_max, phi=b.phi)
+    return _LMIData(rho=float(rho), lmis=tuple(lmis), diss=diss / diss_scale)
+
+
+def _diss_scale(d: _Design, rho: float) -> float:
+    """Size of the dissipation block near the reference gains, to normalise its λ_min t."""
+    q = _affine_blocks()["Q38_scaled"].coefficients(rho=rho, lambda_max=d.bounds.lambda_max, phi=d.bounds.phi)
+    ref = q[0] + np.tensordot(d.ref, q[1:], axes=1)
+    return float(max(np.abs(np.diag(ref)).max(), 1e-12))
+
+
+@dataclass(frozen=True, eq=False)
+class _SDP:
+    """One SDP, complete: solving it depends on nothing else (no state kept between solves).
+
+    ``kind`` is one of :data:`_KINDS`. Constraints: the LMIs of ``data``, ``lo <= x <= hi``;
+    for feasible/dissipation/min_kf the rate ``k_I = ω (1 + k_F)``; for dissipation and
+    min_kf ``diss(x) ⪰ t I``; for min_kf ``t >= t_min``. Repair kinds minimise the norm of
+    ``rel = a ⊙ x + b`` (the relative changes).
+    """
+
+    kind: str
+    design: _Design
+    data: _LMIData
+    omega: float = 0.0
+    t_min: float = 0.0
+    rel: tuple[np.ndarray, np.ndarray] | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class _Solution:
+    """A solve's outcome: cvxpy-style status, the gains x (scaled), t, the objective value."""
+
+    status: str
+    x: np.ndarray | None = None
+    t: float | None = None
+    value: float | None = None
+    solve_time: float = 0.0
+
+    def gains(self, d: _Design) -> np.ndarray:
+        """Physical gains ``s ⊙ x``."""
+        assert self.x is not None
+        return np.asarray(self.x, dtype=float) * d.scale
+
+
+# --------------------------------------------------------------------------- solving: Clarabel
+#: Clarabel's statuses as cvxpy names them (cvxpy's clarabel_conif.STATUS_MAP).
+_CLARABEL_STATUS = {
+    "Solved": "optimal",
+    "PrimalInfeasible": "infeasible",
+    "DualInfeasible": "unbounded",
+    "AlmostSolved": "optimal_inaccurate",
+    "AlmostPrimalInfeasible": "infeasible_inaccurate",
+    "AlmostDualInfeasible": "unbounded_inaccurate",
+    "MaxIterations": "user_limit",
+    "MaxTime": "user_limit",
+}
+_SQRT2 = math.sqrt(2.0)
+
+
+def _svec(c: np.ndarray) -> np.ndarray:
+    """Clarabel's PSD-triangle vector of 2×2 matrices ``(..., 2, 2)``: (m₀₀, √2 m₀₁, m₁₁)."""
+    return np.stack([c[..., 0, 0], _SQRT2 * c[..., 0, 1], c[..., 1, 1]], axis=-1)
+
+
+def _conic_form(sdp: _SDP) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple[str, int]]]:
+    """``min qᵀz  s.t.  b − A z ∈ K`` for Clarabel: (q, A dense, b, cones as (kind, size)).
+
+    z = (x, extra): extra is t (dissipation, min_kf), the bound u on the norm (l2, linf) or
+    one bound per component (l1). Cones in order: zero, nonnegative, second-order, PSD.
+    """
+    d, kind = sdp.design, sdp.kind
+    n_extra = {"feasible": 0, "dissipation": 1, "min_kf": 1, "l1": 4, "l2": 1, "linf": 1}[kind]
+    n = 4 + n_extra
+    rows_A: list[np.ndarray] = []
+    rows_b: list[np.ndarray] = []
+    cones: list[tuple[str, int]] = []
+
+    def add(A: np.ndarray, b: np.ndarray, cone: str) -> None:
+        A = np.atleast_2d(A)
+        rows_A.append(A)
+        rows_b.append(np.atleast_1d(b))
+        cones.append((cone, A.shape[0]))
+
+    eye4 = np.zeros((4, n))
+    eye4[:, :4] = np.eye(4)
+    q = np.zeros(n)
+    if kind in ("feasible", "dissipation", "min_kf"):
+        # k_I = ω (1 + k_F):  s_I x_I − ω s_F x_F = ω
+        row = np.zeros(n)
+        row[3], row[2] = d.scale[3], -sdp.omega * d.scale[2]
+        add(row, np.array([sdp.omega]), "zero")
+    nonneg_A = [-eye4, eye4]  # x − lo >= 0, hi − x >= 0
+    nonneg_b = [-d.lo, d.hi]
+    if kind == "dissipation":
+        q[4] = -1.0
+    elif kind == "min_kf":
+        q[2] = 1.0
+        row = np.zeros((1, n))
+        row[0, 4] = -1.0  # t − t_min >= 0
+        nonneg_A.append(row)
+        nonneg_b.append(np.array([-sdp.t_min]))
+    elif kind in ("l1", "l2", "linf"):
+        assert sdp.rel is not None
+        a, bb = sdp.rel
+        ax = eye4 * a[:, None]  # rows: a_i e_i
+        if kind == "l2":
+            q[4] = 1.0
+            A = np.zeros((5, n))
+            A[0, 4] = -1.0
+            A[1:] = -ax
+            soc = (A, np.concatenate([[0.0], bb]))
+        else:
+            u = np.zeros((4, n))
+            if kind == "l1":
+                u[:, 4:] = -np.eye(4)
+                q[4:] = 1.0
+            else:
+                u[:, 4] = -1.0
+                q[4] = 1.0
+            nonneg_A += [u + ax, u - ax]  # u − rel >= 0, u + rel >= 0
+            nonneg_b += [-bb, bb]
+    add(np.vstack(nonneg_A), np.concatenate(nonneg_b), "nonneg")
+    if kind == "l2":
+        add(*soc, "soc")
+
+    def add_psd(c: np.ndarray, t_col: bool) -> None:
+        sv = _svec(c)  # (5, 3)
+        A = np.zeros((3, n))
+        A[:, :4] = -sv[1:].T
+        if t_col:
+            A[:, 4] = _svec(np.eye(2))  # − (− t I)
+        add(A, sv[0], "psd")
+
+    for c in sdp.data.lmis:
+        add_psd(c, False)
+    if kind in ("dissipation", "min_kf"):
+        add_psd(sdp.data.diss, True)
+    return q, np.vstack(rows_A), np.concatenate(rows_b), cones
+
+
+def _solve_clarabel(sdp: _SDP, options: dict[str, Any]) -> _Solution:
+    """Hand the small SDP to Clarabel directly (no cvxpy canonicalisation; same settings)."""
+    import clarabel
+    from scipy import sparse
+
+    q, A, b, cones = _conic_form(sdp)
+    make = {
+        "zero": clarabel.ZeroConeT,
+        "nonneg": clarabel.NonnegativeConeT,
+        "soc": clarabel.SecondOrderConeT,
+        "psd": lambda k: clarabel.PSDTriangleConeT(2),
+    }
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    for key, value in options.items():
+        setattr(settings, key, value)
+    n = q.size
+    solver = clarabel.DefaultSolver(
+        sparse.csc_matrix((n, n)), q, sparse.csc_matrix(A), b, [make[k](m) for k, m in cones], settings
+    )
+    sol = solver.solve()
+    status = _CLARABEL_STATUS.get(str(sol.status).split(".")[-1], "solver_error")
+    out = _Solution(status=status, solve_time=float(sol.solve_time))
+    if status in _SOLVED:
+        z = np.asarray(sol.x, dtype=float)
+        t = float(z[4]) if sdp.kind in ("dissipation", "min_kf") else None
+        out = replace(out, x=z[:4], t=t, value=float(q @ z))
+    return out
+
+
+# --------------------------------------------------------------------------- solving: cvxpy
+class _CvxpyProblems:
+    """The same SDPs written in cvxpy (the reference path, and the SCS path), compiled once.
+
+    Every Parameter is set from the :class:`_SDP` before each solve, so that a solve depends on
+    its SDP alone, never on what was solved before; solves are never warm-started (cvxpy's
+    Clarabel warm start would reuse the previous solver object and its settings).
+    """
+
+    def __init__(self) -> None:
         import cvxpy as cp
 
-        self.cp = cp
-        #: the relative LMI margin ε of this model, and the ρ it uses for a target rate ω
-        self.eps = float(eps)
-        self.rho_per_rate = (1.0 + self.eps) / (1.0 - self.eps) ** 2
-        self.blocks = _affine_blocks()
         self.x = cp.Variable(4, name="x")
+        self.t = cp.Variable(name="t")
         self.lo = cp.Parameter(4, name="lo")
         self.hi = cp.Parameter(4, name="hi")
-        self.s = cp.Parameter(4, nonneg=True, name="scale")
-        self.w = cp.Parameter(nonneg=True, name="omega")
-        self.ws = cp.Parameter(nonneg=True, name="omega_scale_kf")
+        self.rate = cp.Parameter(4, name="rate_row")  # rate_row · x == omega
+        self.w = cp.Parameter(name="omega")
         self.t_min = cp.Parameter(name="t_min")
         self.a = cp.Parameter(4, name="rel_a")
         self.b = cp.Parameter(4, name="rel_b")
-        self.t = cp.Variable(name="t")
-        self.par: dict[str, list[Any]] = {}
-        exprs: dict[str, Any] = {}
-        for key in (*self.LMIS, "Q38_scaled"):
-            ps = [cp.Parameter((2, 2), name=f"{key}_c{i}") for i in range(5)]
-            self.par[key] = ps
-            M = ps[0] + sum(ps[i + 1] * self.x[i] for i in range(4))
-            exprs[key] = (M + M.T) / 2
-        margin = [exprs[k] - self.eps * cp.diag(cp.diag(exprs[k])) >> 0 for k in self.LMIS]
-        box = [self.x >= self.lo, self.x <= self.hi]
-        base = margin + box
-        # k_I = ω (1 + k_F): s_I x_I = ω + (ω s_F) x_F
-        rate = [self.s[3] * self.x[3] == self.w + self.ws * self.x[2]]
-        diss = [exprs["Q38_scaled"] - self.t * np.eye(2) >> 0]
-        self.feasible = cp.Problem(cp.Minimize(0), base + rate)
-        self.dissipation = cp.Problem(cp.Maximize(self.t), base + rate + diss)
-        self.min_kf = cp.Problem(
-            cp.Minimize(self.x[2]), base + rate + diss + [self.t >= self.t_min]
-        )
+        self.par: list[list[Any]] = []
+        exprs = []
+        for i in range(len(_LMIS) + 1):
+            ps = [cp.Parameter((2, 2), name=f"lmi{i}_c{j}") for j in range(5)]
+            self.par.append(ps)
+            M = ps[0] + sum(ps[j + 1] * self.x[j] for j in range(4))
+            exprs.append((M + M.T) / 2)
+        base = [e >> 0 for e in exprs[:-1]] + [self.x >= self.lo, self.x <= self.hi]
+        rate = [self.rate @ self.x == self.w]
+        diss = [exprs[-1] - self.t * np.eye(2) >> 0]
         rel = cp.multiply(self.a, self.x) + self.b
-        self.rel = rel
-        self.repair = {
+        self.problems = {
+            "feasible": cp.Problem(cp.Minimize(0), base + rate),
+            "dissipation": cp.Problem(cp.Maximize(self.t), base + rate + diss),
+            "min_kf": cp.Problem(cp.Minimize(self.x[2]), base + rate + diss + [self.t >= self.t_min]),
             "l1": cp.Problem(cp.Minimize(cp.norm1(rel)), base),
             "l2": cp.Problem(cp.Minimize(cp.norm2(rel)), base),
             "linf": cp.Problem(cp.Minimize(cp.norm_inf(rel)), base),
         }
-        for p in (self.feasible, self.dissipation, self.min_kf, *self.repair.values()):
+        for p in self.problems.values():
             assert p.is_dpp(), "synthesis problems must be DPP"
-        self.diss_scale = 1.0
 
-    # ---------------------------------------------------------------- parameter values
-    def set_problem(
-        self, bounds: PlantBounds, limits: GainLimits, gamma: float, center: np.ndarray | None = None
-    ) -> None:
-        """Bounds, limits and γ; ``center`` (physical gains) sets the variable scaling.
+    def solve(self, sdp: _SDP, solver: str, options: dict[str, Any]) -> _Solution:
+        import cvxpy as cp
 
-        Without ``center`` each gain is scaled by the geometric mean of its limits (k_F by
-        that of 1 + k_F), so that the decision vector is O(1) wherever the optimum lies.
-        """
-        self.bounds = bounds
-        self.gamma = float(gamma)
-        lo = np.array([getattr(limits, n).lo for n in GAIN_NAMES])
-        hi = np.array([getattr(limits, n).hi for n in GAIN_NAMES])
-        if center is None:
-            scale = np.sqrt(np.maximum(lo, 1e-6 * hi) * hi)
-            scale[2] = math.sqrt((1.0 + lo[2]) * (1.0 + hi[2]))
-        else:
-            scale = np.array(center, dtype=float)
-            scale[2] = 1.0 + scale[2]
-        self.scale = scale
-        self.s.value = scale
-        self.lo.value = lo / scale
-        self.hi.value = hi / scale
-        self.ref = np.clip(scale, lo, hi)  # reference gains for the row scaling of the LMIs
-
-    def _set_block(self, key: str, block: str, *, normalise: bool = True, **data: Any) -> np.ndarray:
-        c = self.blocks[block].coefficients(**data)  # (5, 2, 2) in physical gains
-        c[1:] *= self.scale[:, None, None]
-        if normalise:
-            # size of each diagonal entry near the reference gains, without cancellation
-            xr = np.abs(self.ref / self.scale)
-            d = np.abs(np.diagonal(c[0])) + np.tensordot(xr, np.abs(np.diagonal(c[1:], axis1=1, axis2=2)), axes=1)
-            d = np.where(d > 0, d, 1.0)
-            S = 1.0 / np.sqrt(d)
-            c = c * np.outer(S, S)[None]
-        for p, v in zip(self.par[key], c, strict=True):
-            p.value = v
-        return c
-
-    def set_rho(self, rho: float) -> None:
-        b, g = self.bounds, self.gamma
-        lM, phi = g * b.lambda_max, g * b.phi
-        self.rho = float(rho)
-        self._set_block("Q38", "Q38", rho=rho, lambda_max=lM, phi=phi)
-        self._set_block("P40_xe_max", "P40_xe", rho=rho, beta=lM)
-        lm = b.lambda_min if b.lambda_min is not None else b.lambda_max
-        self._set_block("P40_xe_min", "P40_xe", rho=rho, beta=lm)
-        self._set_block("P40_s", "P40_s", rho=rho)
-        c = self._set_block(
-            "Q38_scaled", "Q38_scaled", normalise=False, rho=rho, lambda_max=b.lambda_max, phi=b.phi
-        )
-        for p, v in zip(self.par["Q38_scaled"], c / self.diss_scale, strict=True):
-            p.value = v
-
-    def set_rate(self, omega: float) -> None:
-        self.w.value = float(omega)
-        self.ws.value = float(omega) * self.scale[2]
-
-    def gains_value(self) -> np.ndarray:
-        x = np.asarray(self.x.value, dtype=float)
-        return x * self.scale
+        d = sdp.design
+        self.lo.value, self.hi.value = d.lo, d.hi
+        self.rate.value = np.array([0.0, 0.0, -sdp.omega * d.scale[2], d.scale[3]])
+        self.w.value = float(sdp.omega)
+        self.t_min.value = float(sdp.t_min)
+        a, b = sdp.rel if sdp.rel is not None else (np.zeros(4), np.zeros(4))
+        self.a.value, self.b.value = a, b
+        for ps, c in zip(self.par, (*sdp.data.lmis, sdp.data.diss), strict=True):
+            for p, v in zip(ps, c, strict=True):
+                p.value = v
+        prob = self.problems[sdp.kind]
+        try:
+            with warnings.catch_warnings():
+                # cvxpy's own "may be inaccurate" warning: statuses are counted by the caller,
+                # and SolverInaccurateWarning is issued when an inaccurate solve is behind a result.
+                warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
+                prob.solve(solver=solver, warm_start=False, **options)
+        except cp.error.SolverError:
+            return _Solution(status="solver_error")
+        st = prob.solver_stats
+        out = _Solution(status=str(prob.status), solve_time=float(st.solve_time or 0.0) if st else 0.0)
+        if out.status in _SOLVED and self.x.value is not None:
+            t = float(self.t.value) if sdp.kind in ("dissipation", "min_kf") else None
+            out = replace(out, x=np.array(self.x.value, dtype=float), t=t, value=float(prob.value))
+        return out
 
 
-@lru_cache(maxsize=4)
-def _model(_solver: str, eps: float = _EPS) -> _Model:
-    """One compiled model per solver, reused across calls (no recompilation).
+@lru_cache(maxsize=1)
+def _cvxpy_problems() -> _CvxpyProblems:
+    """The compiled cvxpy problems (structure only: every value is set per solve)."""
+    return _CvxpyProblems()
 
-    Solves are *not* warm-started: cvxpy's Clarabel warm start reuses the previous solver
-    object and keeps its settings (e.g. a ``max_iter`` given to an earlier call), so results
-    would depend on the call history. Each solve starts from scratch; results are deterministic.
-    """
-    return _Model(eps)
+
+#: How the SDPs are solved: ``"direct"`` hands Clarabel the conic data itself; ``"cvxpy"``
+#: goes through cvxpy (the reference; the only path for SCS).
+_BACKENDS = ("direct", "cvxpy")
+
+
+def _backend_for(solver: str, backend: str | None = None) -> str:
+    """The backend for ``solver``: direct for Clarabel unless ``backend`` says otherwise."""
+    if backend is None:
+        return "direct" if solver == "CLARABEL" else "cvxpy"
+    if backend not in _BACKENDS or (backend == "direct" and solver != "CLARABEL"):
+        raise SpecError("backend", f"{backend!r} cannot run {solver}; use one of {_BACKENDS}.")
+    return backend
 
 
 # --------------------------------------------------------------------------- solving
@@ -305,6 +551,8 @@ def _model(_solver: str, eps: float = _EPS) -> _Model:
 class _Counter:
     solver: str
     options: dict[str, Any]
+    #: one of _BACKENDS
+    backend: str = "direct"
     solves: int = 0
     inaccurate: int = 0
     failures: int = 0
@@ -341,6 +589,7 @@ class _Counter:
         return tuple(out)
 
 
+
 def _solver_options(solver: str, extra: dict[str, Any] | None = None) -> dict[str, Any]:
     """Stated tolerances: feasibility SOLVER_FEAS_TOL, gap SYNTHESIS_SOLVER_GAP_TOL; ``extra`` wins."""
     if solver == "CLARABEL":
@@ -353,37 +602,28 @@ def _solver_options(solver: str, extra: dict[str, Any] | None = None) -> dict[st
     return opts
 
 
-def _solve(prob: Any, cnt: _Counter) -> str:
-    """Solve; return the cvxpy status ('solver_error' when the solver raised)."""
-    import cvxpy as cp
 
-    try:
-        with warnings.catch_warnings():
-            # cvxpy's own "may be inaccurate" warning: statuses are counted here instead, and
-            # SolverInaccurateWarning is issued when an inaccurate solve is behind a result.
-            warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
-            # no warm start: see _model (settings and iterates would leak between calls)
-            prob.solve(solver=cnt.solver, warm_start=False, **cnt.options)
-    except cp.error.SolverError:
-        cnt.failures += 1
-        cnt.last_status = "solver_error"
-        cnt.status_counts["solver_error"] = cnt.status_counts.get("solver_error", 0) + 1
-        return "solver_error"
-    cnt.solves += 1
-    st = prob.solver_stats
-    if st is not None and st.solve_time is not None:
-        cnt.solver_time += float(st.solve_time)
-    status = str(prob.status)
+def _solve(sdp: _SDP, cnt: _Counter) -> _Solution:
+    """Solve one SDP on ``cnt``'s backend and count its status ('solver_error' when it raised)."""
+    if cnt.backend == "direct":
+        sol = _solve_clarabel(sdp, cnt.options)
+    else:
+        sol = _cvxpy_problems().solve(sdp, cnt.solver, cnt.options)
+    status = sol.status
     cnt.status_counts[status] = cnt.status_counts.get(status, 0) + 1
+    cnt.last_status = status
+    if status == "solver_error":
+        cnt.failures += 1
+        return sol
+    cnt.solves += 1
+    cnt.solver_time += sol.solve_time
     if status.endswith("inaccurate"):
         cnt.inaccurate += 1
-    if status in (cp.UNBOUNDED, cp.UNBOUNDED_INACCURATE):
+    if status in ("unbounded", "unbounded_inaccurate"):
         raise SolverError(f"{cnt.solver} reports the design problem unbounded ({status}); this is a bug.")
-    cnt.last_status = status
-    return status
+    return sol
 
 
-#: Statuses that give a usable solution / a (possibly inaccurate) proof of infeasibility.
 _SOLVED = ("optimal", "optimal_inaccurate")
 _INFEASIBLE = ("infeasible", "infeasible_inaccurate")
 
@@ -444,13 +684,13 @@ def _infeasible_or_raise(cnt: _Counter, diagnose: Callable[[], InfeasibleError])
 
 
 def _feasible_rate(
-    m: _Model, cnt: _Counter, omega: float, rho: float | None = None, *, strict: bool = False
-) -> bool:
+    d: _Design, cnt: _Counter, omega: float, rho: float | None = None, *, strict: bool = False
+) -> tuple[bool, _SDP, _Solution]:
     """Is there a certified design with force-loop rate ω (at ρ, or the best ρ for ω)?"""
-    m.set_rate(omega)
-    m.set_rho(m.rho_per_rate * omega if rho is None else rho)
+    sdp = _SDP("feasible", d, _lmi_data(d, d.rho_per_rate * omega if rho is None else rho), omega=omega)
+    sol = _solve(sdp, cnt)
     what = f"testing the force-loop rate ω = {omega:.6g} 1/s"
-    return _ok(_solve(m.feasible, cnt), cnt, what, strict=strict)
+    return _ok(sol.status, cnt, what, strict=strict), sdp, sol
 
 
 def _log_bisect(ok: Callable[[float], bool], good: float, bad: float, rtol: float) -> float:
@@ -462,6 +702,21 @@ def _log_bisect(ok: Callable[[float], bool], good: float, bad: float, rtol: floa
         else:
             bad = mid
     return good
+
+
+def _largest_ok(ok: Callable[[float], bool], good: float, top: float, rtol: float) -> float:
+    """The upper end of the ρ range where ``ok`` holds, ``ok(good)`` being true (the ρ bracket).
+
+    ``top`` is doubled until ``ok`` fails, then the edge is bisected in log scale to ``rtol``.
+    Used wherever a ρ range is searched: (41) and (43) cap ρ, so the range is bounded.
+    """
+    for _ in range(80):
+        if not ok(top):
+            break
+        good, top = top, 2.0 * top
+    else:
+        raise SolverError("the feasible ρ range appears unbounded; this is a bug.")
+    return _log_bisect(ok, good, top, rtol)
 
 
 def _rate_range(limits: GainLimits) -> tuple[float, float]:
@@ -694,8 +949,23 @@ def _scaled(bounds: PlantBounds, gamma: float) -> PlantBounds:
     )
 
 
+def _limits_at(v: float, r: Range, name: str) -> tuple[str, ...]:
+    """Which ends of its limits a gain sits on: ``"min"``, ``"max"`` (the one snap rule).
+
+    "On" means within SYNTHESIS_ACTIVE_LIMIT_RTOL of the end, relative to the end's size (k_F
+    measured as k'_F = 1 + k_F, since k_F may be 0).
+    """
+    off = 1.0 if name == "kf" else 0.0
+    out = []
+    if abs(v - r.lo) <= SYNTHESIS_ACTIVE_LIMIT_RTOL * (r.lo + off):
+        out.append("min")
+    if abs(v - r.hi) <= SYNTHESIS_ACTIVE_LIMIT_RTOL * (r.hi + off):
+        out.append("max")
+    return tuple(out)
+
+
 def _gains_from(v: np.ndarray, limits: GainLimits) -> Gains:
-    """Clip to the limits and snap values within SYNTHESIS_ACTIVE_LIMIT_RTOL onto them.
+    """Clip to the limits and snap values on a limit (:func:`_limits_at`) onto it.
 
     The solver's interior point stops a hair inside a bound; snapping is harmless under the
     ε margin of the LMIs, and the numpy certificate is checked afterwards anyway.
@@ -703,27 +973,15 @@ def _gains_from(v: np.ndarray, limits: GainLimits) -> Gains:
     vals = []
     for x, n in zip(v, GAIN_NAMES, strict=True):
         r: Range = getattr(limits, n)
-        off = 1.0 if n == "kf" else 0.0
         x = min(max(float(x), r.lo), r.hi)
-        if abs(x - r.lo) <= SYNTHESIS_ACTIVE_LIMIT_RTOL * (r.lo + off):
-            x = r.lo
-        elif abs(x - r.hi) <= SYNTHESIS_ACTIVE_LIMIT_RTOL * (r.hi + off):
-            x = r.hi
-        vals.append(x)
+        at = _limits_at(x, r, n)
+        vals.append(r.lo if "min" in at else r.hi if "max" in at else x)
     return Gains(*vals)
 
 
 def _active(g: Gains, limits: GainLimits) -> tuple[str, ...]:
-    out = []
-    for n in GAIN_NAMES:
-        r: Range = getattr(limits, n)
-        v = getattr(g, n)
-        off = 1.0 if n == "kf" else 0.0  # k_F is measured as k'_F = 1 + k_F
-        if abs(v - r.lo) <= SYNTHESIS_ACTIVE_LIMIT_RTOL * (r.lo + off):
-            out.append(f"limits.{n}.min")
-        if abs(v - r.hi) <= SYNTHESIS_ACTIVE_LIMIT_RTOL * (r.hi + off):
-            out.append(f"limits.{n}.max")
-    return tuple(out)
+    """The limits the gains sit on, e.g. ``("limits.kp.max",)``."""
+    return tuple(f"limits.{n}.{side}" for n in GAIN_NAMES for side in _limits_at(getattr(g, n), getattr(limits, n), n))
 
 
 def _stats(cnt: _Counter, t0: float) -> SolveStats:
@@ -761,7 +1019,7 @@ def _relaxations(limits: GainLimits, gamma: float) -> list[tuple[str, Callable[[
     return out
 
 
-def _diagnose(m: _Model, cnt: _Counter, bounds: PlantBounds, limits: GainLimits, gamma: float, rho: float | None) -> InfeasibleError:
+def _diagnose(cnt: _Counter, bounds: PlantBounds, limits: GainLimits, gamma: float, rho: float | None) -> InfeasibleError:
     """Find what blocks the design and what to relax; return the InfeasibleError to raise.
 
     Tried in turn: (1) the design margin — is the problem feasible with the much smaller
@@ -771,20 +1029,21 @@ def _diagnose(m: _Model, cnt: _Counter, bounds: PlantBounds, limits: GainLimits,
     relaxed alone, up to x1000, bisected to the smallest relaxation that works.
     """
 
-    def feasible(lim: GainLimits, gam: float, r: float | None = rho, model: _Model = m) -> bool:
-        model.set_problem(bounds, lim, gam)
-        lo, _ = _rate_range(lim)
+    def least_demanding(lim: GainLimits, gam: float, r: float | None, eps: float = _EPS) -> tuple[bool, _SDP, _Solution]:
         # at a fixed ρ the least demanding rate is the smallest one (42) has to allow
-        return _feasible_rate(model, cnt, lo, r)
+        return _feasible_rate(_design(bounds, lim, gam, eps=eps), cnt, _rate_range(lim)[0], r)
+
+    def feasible(lim: GainLimits, gam: float, r: float | None = rho) -> bool:
+        return least_demanding(lim, gam, r)[0]
 
     fixes: list[str] = []
     blocking: list[str] = []
     head = ""
     # (1) the design margin ε
-    small = _model(cnt.solver, SYNTHESIS_DIAGNOSE_MARGIN)
-    if feasible(limits, gamma, rho, small):
-        g = _gains_from(small.gains_value(), limits)
-        r_small = small.rho
+    ok_small, sdp, sol = least_demanding(limits, gamma, rho, SYNTHESIS_DIAGNOSE_MARGIN)
+    if ok_small:
+        g = _gains_from(sol.gains(sdp.design), limits)
+        r_small = sdp.data.rho
         nominal = check(g, bounds, rho=r_small)
         robust = check(g, _scaled(bounds, gamma), rho=r_small)
         if nominal.certified and robust.certified:
@@ -798,17 +1057,12 @@ def _diagnose(m: _Model, cnt: _Counter, bounds: PlantBounds, limits: GainLimits,
     # (2) a fixed design.rho
     if rho is not None and feasible(limits, gamma, None):
         lo, _ = _rate_range(limits)
-        r_min = m.rho_per_rate * lo
+        r_min = _RHO_PER_RATE * lo
 
         def ok_r(r: float) -> bool:
             return feasible(limits, gamma, r)
 
-        top = 2.0 * r_min
-        for _ in range(80):
-            if not ok_r(top):
-                break
-            top *= 2.0
-        r_max = _log_bisect(ok_r, r_min, top, 1e-3) if ok_r(r_min) else r_min
+        r_max = _largest_ok(ok_r, r_min, 2.0 * r_min, 1e-3) if ok_r(r_min) else r_min
         fixes.append(
             f"set design.rho within [{r_min:.4g}, {r_max:.4g}] 1/s (now {rho:g}), or remove it and "
             "let tune choose ρ"
@@ -841,7 +1095,6 @@ def _diagnose(m: _Model, cnt: _Counter, bounds: PlantBounds, limits: GainLimits,
                     fixes.append(f"{verb} {name} to {value:.4g} (now {current:.4g})")
                 blocking.append(name)
                 break
-    m.set_problem(bounds, limits, gamma)
     where = "" if rho is None else f" at the fixed design.rho = {rho:g} 1/s"
     msg = head or (
         f"no gains within the limits are certified{where} with λ_M and Φ multiplied by "
@@ -966,6 +1219,24 @@ def tune(
     SolverInaccurateWarning
         When a solve behind the result returned ``optimal_inaccurate``.
     """
+    return _tune(
+        bounds, limits, stiffness=stiffness, design=design, solver=solver, rate_backoff=rate_backoff,
+        solver_options=solver_options,
+    )
+
+
+def _tune(
+    bounds: PlantBounds,
+    limits: GainLimits,
+    *,
+    stiffness: StiffnessLike,
+    design: DesignSpec | None = None,
+    solver: str = "CLARABEL",
+    rate_backoff: float = RATE_BACKOFF,
+    solver_options: dict[str, Any] | None = None,
+    backend: str | None = None,
+) -> TuneResult:
+    """:func:`tune` on a chosen backend (:data:`_BACKENDS`; default: direct for Clarabel)."""
     t0 = time.perf_counter()
     bounds, limits, design, solver = _validate(bounds, limits, design, solver)
     kpair = stiffness_pair(stiffness)
@@ -975,10 +1246,9 @@ def tune(
     if not (0.0 <= rb < 1.0):
         raise SpecError("rate_backoff", f"must be in [0, 1), got {rate_backoff!r}.")
     gamma = design.robustness_min
-    m = _model(solver)
-    cnt = _Counter(solver=solver, options=_solver_options(solver, solver_options))
-    m.set_problem(bounds, limits, gamma)
-    m.diss_scale = 1.0
+    backend = _backend_for(solver, backend)
+    cnt = _Counter(solver=solver, options=_solver_options(solver, solver_options), backend=backend)
+    d = _design(bounds, limits, gamma)
     w_lo, w_hi = _rate_range(limits)
     fixed = design.rho
     if fixed is not None:
@@ -992,73 +1262,66 @@ def tune(
             )
 
     def ok_rate(w: float) -> bool:
-        return _feasible_rate(m, cnt, w, fixed)
+        return _feasible_rate(d, cnt, w, fixed)[0]
+
+    def diagnose() -> InfeasibleError:
+        return _diagnose(cnt, bounds, limits, gamma, fixed)
 
     # ---- stage (i): the largest certified rate ω*
-    if not _feasible_rate(m, cnt, w_lo, fixed, strict=True):
-        raise _infeasible_or_raise(cnt, lambda: _diagnose(m, cnt, bounds, limits, gamma, fixed))
+    if not _feasible_rate(d, cnt, w_lo, fixed, strict=True)[0]:
+        raise _infeasible_or_raise(cnt, diagnose)
     capped = ok_rate(w_hi)  # ω* set by the limits (or the fixed ρ), not by (41)/(43)
     w_star = w_hi if capped else _log_bisect(ok_rate, w_lo, w_hi, SYNTHESIS_BISECTION_RTOL)
 
     # ---- stage (ii): at ω = (1 − δ) ω*, the ρ with the largest dissipation margin. When the
     # limits (or a fixed ρ) cap ω*, the certificate has room left at ω* and nothing is given up.
     w = w_star if capped else max(w_lo, (1.0 - rb) * w_star)
-    m.set_rate(w)
     rho_lo = _RHO_PER_RATE * w
     if fixed is not None:
         rho_lo = rho_hi = fixed
     else:
 
         def ok_rho(r: float) -> bool:
-            m.set_rho(r)
-            return _ok(_solve(m.feasible, cnt), cnt, f"testing ρ = {r:.6g} 1/s", strict=False)
+            sol = _solve(_SDP("feasible", d, _lmi_data(d, r), omega=w), cnt)
+            return _ok(sol.status, cnt, f"testing ρ = {r:.6g} 1/s", strict=False)
 
-        good, top = rho_lo, _RHO_PER_RATE * w_star * 1.01
-        for _ in range(80):
-            if not ok_rho(top):
-                break
-            good, top = top, 2.0 * top
-        else:
-            raise SolverError("the feasible ρ range appears unbounded; this is a bug.")
-        rho_hi = max(_log_bisect(ok_rho, good, top, SYNTHESIS_BISECTION_RTOL), rho_lo)
+        top = _RHO_PER_RATE * w_star * 1.01
+        rho_hi = max(_largest_ok(ok_rho, rho_lo, top, SYNTHESIS_BISECTION_RTOL), rho_lo)
 
     # normalise the objective LMI so that t is O(1)
-    m.set_rho(math.sqrt(rho_lo * rho_hi))
-    q = m.blocks["Q38_scaled"].coefficients(rho=m.rho, lambda_max=bounds.lambda_max, phi=bounds.phi)
-    ref = q[0] + np.tensordot(m.ref, q[1:], axes=1)
-    m.diss_scale = float(max(np.abs(np.diag(ref)).max(), 1e-12))
+    diss_scale = _diss_scale(d, math.sqrt(rho_lo * rho_hi))
+
+    def sdp_at(r: float, kind: str = "dissipation", t_min: float = 0.0) -> _SDP:
+        return _SDP(kind, d, _lmi_data(d, r, diss_scale), omega=w, t_min=t_min)
 
     def diss(r: float) -> float:
-        m.set_rho(r)
-        st = _solve(m.dissipation, cnt)
-        ok = _ok(st, cnt, f"maximising the dissipation margin at ρ = {r:.6g} 1/s", strict=False)
-        return float(m.t.value) if ok and m.t.value is not None else -np.inf
+        sol = _solve(sdp_at(r), cnt)
+        ok = _ok(sol.status, cnt, f"maximising the dissipation margin at ρ = {r:.6g} 1/s", strict=False)
+        return float(sol.t) if ok and sol.t is not None else -np.inf
 
     rho_best, t_best = _golden_max(diss, rho_lo, rho_hi, 9, 20)
     if not np.isfinite(t_best):
-        raise _infeasible_or_raise(cnt, lambda: _diagnose(m, cnt, bounds, limits, gamma, fixed))
+        raise _infeasible_or_raise(cnt, diagnose)
 
-    # ---- stage (iii): smallest k_F at that ρ, keeping 99.9 % of the margin
-    m.set_rho(rho_best)
-    m.t_min.value = t_best - 1e-6 * abs(t_best)
-    status = _solve(m.min_kf, cnt)
-    if status in _SOLVED:
-        _ok(status, cnt, "minimising k_F")
+    # ---- stage (iii): smallest k_F at that ρ, keeping the margin (to 1e-6, relative)
+    sol = _solve(sdp_at(rho_best, "min_kf", t_best - 1e-6 * abs(t_best)), cnt)
+    if sol.status in _SOLVED:
+        _ok(sol.status, cnt, "minimising k_F")
     else:
         # stage (iii) failed (e.g. the margin constraint is infeasible to the solver's accuracy):
         # return the stage-(ii) gains, and say so
         note = (
-            f"stage (iii) (smallest k_F at the margin) failed with status {status!r}; the "
+            f"stage (iii) (smallest k_F at the margin) failed with status {sol.status!r}; the "
             "stage-(ii) gains (largest margin, k_F not minimised) are returned"
         )
         cnt.notes.append(note)
-        warnings.warn(note + ".", SolverInaccurateWarning, stacklevel=2)
-        status = _solve(m.dissipation, cnt)
-        if not _ok(status, cnt, f"re-solving stage (ii) at ρ = {rho_best:.6g} 1/s"):
-            raise SolverError(f"{solver} failed at the chosen ρ = {rho_best:g} 1/s (status {status}).")
-    cnt.last_status = status
+        warnings.warn(note + ".", SolverInaccurateWarning, stacklevel=3)
+        sol = _solve(sdp_at(rho_best), cnt)
+        if not _ok(sol.status, cnt, f"re-solving stage (ii) at ρ = {rho_best:.6g} 1/s"):
+            raise SolverError(f"{solver} failed at the chosen ρ = {rho_best:g} 1/s (status {sol.status}).")
+    cnt.last_status = sol.status
     inaccurate = cnt.inaccurate_result
-    gains = _gains_from(m.gains_value(), limits)
+    gains = _gains_from(sol.gains(d), limits)
     return _finish_tune(gains, rho_best, w_star, gamma, bounds, limits, kpair, cnt, t0, inaccurate)
 
 
@@ -1090,7 +1353,7 @@ def _finish_tune(
             + "; ".join(n for n in cnt.all_notes() if "stage (iii)" not in n)
             + "); the gains pass the numpy certificate but the optimum may be off.",
             SolverInaccurateWarning,
-            stacklevel=3,
+            stacklevel=4,
         )
     return TuneResult(
         certified=True,
@@ -1198,6 +1461,25 @@ def repair(
     SpecError
         For invalid arguments.
     """
+    return _repair(
+        gains, bounds, limits, robustness=robustness, stiffness=stiffness, norm=norm, solver=solver,
+        solver_options=solver_options,
+    )
+
+
+def _repair(
+    gains: Gains,
+    bounds: PlantBounds,
+    limits: GainLimits | None = None,
+    *,
+    robustness: float = 1.0,
+    stiffness: StiffnessLike = None,
+    norm: str = "l1",
+    solver: str = "CLARABEL",
+    solver_options: dict[str, Any] | None = None,
+    backend: str | None = None,
+) -> RepairResult:
+    """:func:`repair` on a chosen backend (:data:`_BACKENDS`; default: direct for Clarabel)."""
     t0 = time.perf_counter()
     g0 = gains if isinstance(gains, Gains) else Gains(**gains)
     if limits is None:
@@ -1209,7 +1491,8 @@ def repair(
     if norm not in ("l1", "l2", "linf"):
         raise SpecError("norm", f"unknown norm {norm!r}; use l1, l2 or linf.")
     kpair = stiffness_pair(stiffness)
-    cnt = _Counter(solver=solver, options=_solver_options(solver, solver_options))
+    backend = _backend_for(solver, backend)
+    cnt = _Counter(solver=solver, options=_solver_options(solver, solver_options), backend=backend)
     before = check(g0, bounds, stiffness=kpair)
     # The γ-scaled window lies inside the nominal one ((41), (43) tighten as λ_M, Φ grow; (42)
     # does not involve them), so the ρ of the robust check certifies the nominal bounds too.
@@ -1232,52 +1515,43 @@ def repair(
             inaccurate=False,
             note="already certified; nothing changed",
         )
-    m = _model(solver)
-    m.set_problem(bounds, limits, gam, center=g0.as_array())
-    m.diss_scale = 1.0
+    d = _design(bounds, limits, gam, center=g0.as_array())
     g0v = np.array([g0.kp, g0.kd, 1.0 + g0.kf, g0.ki])
-    a = m.scale / g0v
-    b = -np.ones(4)
-    b[2] = 1.0 / g0v[2] - 1.0  # (1 + s x − k'_F0)/k'_F0
-    m.a.value = a
-    m.b.value = b
-    prob = m.repair[norm]
+    rel_b = -np.ones(4)
+    rel_b[2] = 1.0 / g0v[2] - 1.0  # (1 + s x − k'_F0)/k'_F0
+    rel = (d.scale / g0v, rel_b)
+
+    def solve_at(r: float) -> _Solution:
+        return _solve(_SDP(norm, d, _lmi_data(d, r), rel=rel), cnt)
+
+    def diagnose() -> InfeasibleError:
+        return _diagnose(cnt, bounds, limits, gam, None)
 
     # the ρ range where the limits admit certified gains: [ρ(ω_min), sup]
     w_lo, _ = _rate_range(limits)
     rho_lo = _RHO_PER_RATE * w_lo
-    if not _feasible_rate(m, cnt, w_lo, strict=True):
-        raise _infeasible_or_raise(cnt, lambda: _diagnose(m, cnt, bounds, limits, gam, None))
+    if not _feasible_rate(d, cnt, w_lo, strict=True)[0]:
+        raise _infeasible_or_raise(cnt, diagnose)
 
     def ok_rho(r: float) -> bool:
-        m.set_rho(r)
-        return _ok(_solve(prob, cnt), cnt, f"testing ρ = {r:.6g} 1/s", strict=False)
+        return _ok(solve_at(r).status, cnt, f"testing ρ = {r:.6g} 1/s", strict=False)
 
-    good, top = rho_lo, 2.0 * rho_lo
-    for _ in range(80):
-        if not ok_rho(top):
-            break
-        good, top = top, 2.0 * top
-    else:
-        raise SolverError("the feasible ρ range appears unbounded; this is a bug.")
-    rho_hi = max(_log_bisect(ok_rho, good, top, SYNTHESIS_BISECTION_RTOL), rho_lo)
+    rho_hi = max(_largest_ok(ok_rho, rho_lo, 2.0 * rho_lo, SYNTHESIS_BISECTION_RTOL), rho_lo)
 
     def neg_dist(r: float) -> float:
-        m.set_rho(r)
-        st = _solve(prob, cnt)
-        ok = _ok(st, cnt, f"minimising the distance at ρ = {r:.6g} 1/s", strict=False)
-        return -float(prob.value) if ok and prob.value is not None else -np.inf
+        sol = solve_at(r)
+        ok = _ok(sol.status, cnt, f"minimising the distance at ρ = {r:.6g} 1/s", strict=False)
+        return -float(sol.value) if ok and sol.value is not None else -np.inf
 
     n_grid = int(min(41, max(9, 4 * math.log10(rho_hi / rho_lo) + 5)))
     rho_best, v = _golden_max(neg_dist, rho_lo, rho_hi, n_grid, 25)
     if not np.isfinite(v):
-        raise _infeasible_or_raise(cnt, lambda: _diagnose(m, cnt, bounds, limits, gam, None))
-    m.set_rho(rho_best)
-    status = _solve(prob, cnt)
-    if not _ok(status, cnt, f"minimising the distance at the chosen ρ = {rho_best:.6g} 1/s"):
-        raise SolverError(f"{solver} found no repair at the chosen ρ = {rho_best:g} 1/s (status {status}).")
+        raise _infeasible_or_raise(cnt, diagnose)
+    sol = solve_at(rho_best)
+    if not _ok(sol.status, cnt, f"minimising the distance at the chosen ρ = {rho_best:.6g} 1/s"):
+        raise SolverError(f"{solver} found no repair at the chosen ρ = {rho_best:g} 1/s (status {sol.status}).")
     inaccurate = cnt.inaccurate_result
-    g_solver = _gains_from(m.gains_value(), limits)
+    g_solver = _gains_from(sol.gains(d), limits)
     # A gain the solver moved by less than SYNTHESIS_ACTIVE_LIMIT_RTOL keeps its given value,
     # but only when that value lies within its limits (a given gain outside them must move
     # inside), and only if the gains so reset still pass the certificate; otherwise the
@@ -1306,7 +1580,7 @@ def repair(
             + "; ".join(cnt.all_notes())
             + "); the repaired gains pass the numpy certificate but may not be the nearest.",
             SolverInaccurateWarning,
-            stacklevel=2,
+            stacklevel=3,
         )
     r = relative_changes(g0, g1)
     changes = tuple(

@@ -185,9 +185,10 @@ def test_tune_inaccurate_status_warns(point_mass, monkeypatch):
     p = point_mass
     real = syn._solve
 
-    def fake(prob, cnt):
-        st = real(prob, cnt)
-        return "optimal_inaccurate" if st == "optimal" and prob is syn._model("CLARABEL").min_kf else st
+    def fake(sdp, cnt):
+        sol = real(sdp, cnt)
+        inacc = sol.status == "optimal" and sdp.kind == "min_kf"
+        return dataclasses.replace(sol, status="optimal_inaccurate") if inacc else sol
 
     monkeypatch.setattr(syn, "_solve", fake)
     with pytest.warns(SolverInaccurateWarning, match="inaccurate"):
@@ -361,13 +362,13 @@ def test_repair_already_certified_returns_a_rho_that_certifies_the_robustness():
 
 # --------------------------------------------------------------------------- solver statuses
 def _fake_status(monkeypatch, rewrite):
-    """Wrap syn._solve: ``rewrite(prob, status, n)`` gives the status reported for solve n."""
+    """Wrap syn._solve: ``rewrite(sdp, status, n)`` gives the status reported for solve n."""
     real, calls = syn._solve, []
 
-    def fake(prob, cnt):
-        st = real(prob, cnt)
-        calls.append(st)
-        return rewrite(prob, st, len(calls))
+    def fake(sdp, cnt):
+        sol = real(sdp, cnt)
+        calls.append(sol.status)
+        return dataclasses.replace(sol, status=rewrite(sdp, sol.status, len(calls)))
 
     monkeypatch.setattr(syn, "_solve", fake)
     return calls
@@ -401,7 +402,7 @@ def test_iteration_limit_is_a_solver_error_not_infeasibility(point_mass, opts):
 @pytest.mark.parametrize("status", ["infeasible_inaccurate", "solver_error"], ids=["infeasible-inacc", "solver-error"])
 def test_unproved_infeasibility_is_not_an_infeasible_error(point_mass, monkeypatch, status):
     p = point_mass
-    _fake_status(monkeypatch, lambda prob, st, n: status)
+    _fake_status(monkeypatch, lambda sdp, st, n: status)
     with pytest.raises(SolverError, match=status) as ei:
         syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design)
     assert not isinstance(ei.value, InfeasibleError)
@@ -410,7 +411,7 @@ def test_unproved_infeasibility_is_not_an_infeasible_error(point_mass, monkeypat
 def test_inaccurate_solve_in_the_bisection_flags_the_result(point_mass, monkeypatch):
     """Only the 3rd solve (a step of the ω bisection) is inaccurate: the result must say so."""
     p = point_mass
-    _fake_status(monkeypatch, lambda prob, st, n: "optimal_inaccurate" if (n == 3 and st == "optimal") else st)
+    _fake_status(monkeypatch, lambda sdp, st, n: "optimal_inaccurate" if (n == 3 and st == "optimal") else st)
     with pytest.warns(SolverInaccurateWarning, match="inaccurate"):
         r = syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design)
     assert r.inaccurate and r.check.certified
@@ -419,7 +420,7 @@ def test_inaccurate_solve_in_the_bisection_flags_the_result(point_mass, monkeypa
 
 def test_failed_min_kf_stage_is_reported(point_mass, monkeypatch):
     p = point_mass
-    _fake_status(monkeypatch, lambda prob, st, n: "infeasible" if prob is syn._model("CLARABEL").min_kf else st)
+    _fake_status(monkeypatch, lambda sdp, st, n: "infeasible" if sdp.kind == "min_kf" else st)
     with pytest.warns(SolverInaccurateWarning, match=r"stage \(iii\)"):
         r = syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design)
     assert r.check.certified and any("stage (iii)" in n for n in r.stats.notes)
