@@ -439,17 +439,20 @@ def _solve_clarabel(sdp: _SDP, options: dict[str, Any]) -> _Solution:
     settings.verbose = False
     for key, value in options.items():
         setattr(settings, key, value)
-    n = q.size
-    solver = clarabel.DefaultSolver(
-        sparse.csc_matrix((n, n)), q, sparse.csc_matrix(A), b, [make[k](m) for k, m in cones], settings
-    )
+    (m, n), cols = A.shape, np.arange(A.shape[1] + 1)
+    # dense CSC (explicit zeros are fine for Clarabel; built without scipy's dense scan)
+    A_csc = sparse.csc_matrix((A.ravel(order="F"), np.tile(np.arange(m), n), cols * m), shape=(m, n))
+    P = sparse.csc_matrix((np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(n + 1, dtype=np.int64)), shape=(n, n))
+    solver = clarabel.DefaultSolver(P, q, A_csc, b, [make[k](size) for k, size in cones], settings)
     sol = solver.solve()
     status = _CLARABEL_STATUS.get(str(sol.status).split(".")[-1], "solver_error")
     out = _Solution(status=status, solve_time=float(sol.solve_time))
     if status in _SOLVED:
         z = np.asarray(sol.x, dtype=float)
         t = float(z[4]) if sdp.kind in ("dissipation", "min_kf") else None
-        out = replace(out, x=z[:4], t=t, value=float(q @ z))
+        # the objective as stated: t for "maximise t", qᵀz for the minimisations
+        value = float(z[4]) if sdp.kind == "dissipation" else float(q @ z)
+        out = replace(out, x=z[:4], t=t, value=value)
     return out
 
 

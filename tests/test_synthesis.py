@@ -26,7 +26,7 @@ from lyapforce import (
 from lyapforce import synthesis as syn
 from lyapforce.conditions import check
 from lyapforce.symbolic import derive, numeric_forms
-from lyapforce.tolerances import SYNTHESIS_LMI_MARGIN
+from lyapforce.tolerances import SYNTHESIS_BISECTION_RTOL, SYNTHESIS_LMI_MARGIN
 
 EXAMPLES = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples"
 
@@ -432,17 +432,146 @@ def test_solve_stats_count_every_status(tuned):
     assert st.status_counts.get("optimal", 0) >= 1 and st.status == "optimal"
 
 
-def test_tune_result_does_not_depend_on_the_call_history(point_mass):
-    """Solver settings and iterates must not leak between calls (no warm start): the same tune
-    before and after other designs (one with max_iter = 2) gives identical gains and counts."""
+def _same_tune(a, b):
+    assert a.gains == b.gains and a.rho == b.rho and a.force_rate_max == b.force_rate_max
+    assert a.stats.status_counts == b.stats.status_counts and a.inaccurate == b.inaccurate
+
+
+def _same_repair(a, b):
+    assert a.gains == b.gains and a.rho == b.rho and a.distance == b.distance
+    assert a.stats.status_counts == b.stats.status_counts and a.inaccurate == b.inaccurate
+
+
+@pytest.mark.parametrize(
+    "backend", [pytest.param("direct"), pytest.param("cvxpy", marks=pytest.mark.slow)], ids=syn._BACKENDS
+)
+def test_results_do_not_depend_on_the_call_history(point_mass, backend):
+    """Nothing leaks between calls (no shared model state, no warm start): tune and repair give
+    identical results (exactly) before and after a failing solve (max_iter = 2), an infeasible
+    design, a tune with other bounds and a repair with other data and another norm."""
     p = point_mass
-    first = syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design)
+
+    def tune(bounds=p.bounds, limits=p.limits, design=p.design, **kw):
+        return syn._tune(bounds, limits, stiffness=p.environment, design=design, backend=backend, **kw)
+
+    def repair(gains=BAD, bounds=p.bounds, **kw):
+        return syn._repair(gains, bounds, stiffness=(1e4, 4e4), backend=backend, **kw)
+
+    first_tune, first_repair = tune(), repair()
     with pytest.raises(SolverError):
-        syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design, solver_options={"max_iter": 2})
-    syn.tune(PlantBounds(6, 0, 6), p.limits, stiffness=p.environment, design=DesignSpec(1.5))
-    again = syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design)
-    assert again.gains == first.gains and again.rho == first.rho
-    assert again.stats.status_counts == first.stats.status_counts and not again.inaccurate
+        tune(solver_options={"max_iter": 2})
+    tight = dataclasses.replace(p.limits, kp=Range(50.0, 300.0, "limits.kp"), ki=Range(40.0, 50.0, "limits.ki"))
+    with pytest.raises(InfeasibleError):
+        tune(limits=tight)
+    tune(bounds=PlantBounds(6, 0, 6), design=DesignSpec(1.5))
+    repair(Gains(300.0, 5.0, 2.0, 40.0), PlantBounds(20, 10, 2), norm="linf", robustness=2.0)
+    _same_tune(tune(), first_tune)
+    _same_repair(repair(), first_repair)
+    with pytest.raises(SolverError):
+        repair(solver_options={"max_iter": 2})
+    _same_repair(repair(), first_repair)
+    _same_tune(tune(), first_tune)
+
+
+# --------------------------------------------------------------------------- direct Clarabel = cvxpy
+#: How close the direct Clarabel path must come to the cvxpy path. ω* and ρ come from
+#: bisections to SYNTHESIS_BISECTION_RTOL (a step may fall either way within the solvers'
+#: accuracy): 2·RTOL. Gains: 1e-3 relative, because when k_F sits on its minimum stage (iii)
+#: is degenerate in k_D (every k_D keeping the margin is optimal; the two paths stop at
+#: different interior points, seen ~6e-5 apart). Margins: 1e-3 relative for the same reason;
+#: the certified dissipation margin of stage (ii) (the optimum itself) 1e-6.
+SAME_RATE_RTOL = 2 * SYNTHESIS_BISECTION_RTOL
+SAME_GAINS_RTOL = 1e-3
+
+
+@pytest.fixture(scope="module")
+def default_design():
+    from lyapforce.bounds import plant_bounds_for
+    from lyapforce.spec import default_problem
+
+    p = default_problem()
+    return p, plant_bounds_for(p, show_progress=False).to_plant_bounds()
+
+
+def _sdp_cases(point_mass):
+    p = point_mass
+    d = syn._design(p.bounds, p.limits, 1.5)
+    w = 2.0
+    rho = syn._RHO_PER_RATE * w * 1.3
+    data = syn._lmi_data(d, rho, syn._diss_scale(d, rho))
+    g0 = np.array([BAD.kp, BAD.kd, 1.0 + BAD.kf, BAD.ki])
+    dr = syn._design(p.bounds, p.limits, 1.0, center=BAD.as_array())
+    rel_b = -np.ones(4)
+    rel_b[2] = 1.0 / g0[2] - 1.0
+    rel = (dr.scale / g0, rel_b)
+    cases = {k: syn._SDP(k, d, data, omega=w) for k in ("feasible", "dissipation")}
+    t_best = syn._solve_clarabel(cases["dissipation"], syn._solver_options("CLARABEL")).t
+    cases["min_kf"] = syn._SDP("min_kf", d, data, omega=w, t_min=t_best * (1 - 1e-6))
+    for k in ("l1", "l2", "linf"):
+        cases[k] = syn._SDP(k, dr, syn._lmi_data(dr, 5.0), rel=rel)
+    cases["infeasible"] = syn._SDP("feasible", d, syn._lmi_data(d, 1e3), omega=w)
+    return cases
+
+
+def test_direct_clarabel_solves_each_sdp_like_cvxpy(point_mass):
+    """Each kind of SDP handed to Clarabel directly: same status, same optimum (1e-6 relative,
+    the stated gap tolerance is 1e-7) and a point meeting the constraints, as through cvxpy."""
+    opts = syn._solver_options("CLARABEL")
+    cases = _sdp_cases(point_mass)
+    assert set(syn._KINDS) < set(cases)
+    for name, sdp in cases.items():
+        direct = syn._solve_clarabel(sdp, opts)
+        ref = syn._cvxpy_problems().solve(sdp, "CLARABEL", opts)
+        assert direct.status == ref.status, name
+        if name == "infeasible":
+            assert direct.status == "infeasible"
+            continue
+        assert direct.status == "optimal", name
+        assert direct.value == pytest.approx(ref.value, rel=1e-6, abs=1e-9), name
+        x = direct.x
+        for c in sdp.data.lmis:  # M(x) − ε Diag(M(x)) ⪰ 0 to the solver's feasibility tolerance
+            M = c[0] + np.tensordot(x, c[1:], axes=1)
+            assert np.linalg.eigvalsh(M)[0] >= -1e-7, name
+        assert np.all(x >= sdp.design.lo - 1e-7) and np.all(x <= sdp.design.hi + 1e-7), name
+
+
+def _close(a, b, rtol):
+    return np.all(np.abs(np.asarray(a) - np.asarray(b)) <= rtol * np.abs(np.asarray(b)))
+
+
+@pytest.mark.parametrize("which", ["default", "point_mass"])
+def test_direct_tune_matches_the_cvxpy_path(which, point_mass, default_design):
+    if which == "default":
+        p, bounds = default_design
+    else:
+        p, bounds = point_mass, point_mass.bounds
+    kw = dict(stiffness=p.environment, design=p.design)
+    direct = syn._tune(bounds, p.limits, backend="direct", **kw)
+    ref = syn._tune(bounds, p.limits, backend="cvxpy", **kw)
+    assert direct.certified and direct.check.certified and direct.robust_check.certified
+    assert direct.force_rate_max == pytest.approx(ref.force_rate_max, rel=SAME_RATE_RTOL)
+    assert direct.rho == pytest.approx(ref.rho, rel=SAME_RATE_RTOL)
+    assert _close(direct.gains.as_array(), ref.gains.as_array(), SAME_GAINS_RTOL)
+    assert set(direct.active_limits) == set(ref.active_limits)
+    for name in ("dissipation", "dissipation_scaled", "robustness"):
+        assert getattr(direct.margins, name) == pytest.approx(getattr(ref.margins, name), rel=SAME_GAINS_RTOL)
+    assert direct.stats.solves == ref.stats.solves
+
+
+@pytest.mark.parametrize("norm", ["l1", "l2", "linf"])
+def test_direct_repair_matches_the_cvxpy_path(point_mass, norm):
+    kw = dict(norm=norm, stiffness=(1e4, 4e4))
+    direct = syn._repair(BAD, point_mass.bounds, backend="direct", **kw)
+    ref = syn._repair(BAD, point_mass.bounds, backend="cvxpy", **kw)
+    assert direct.rho == pytest.approx(ref.rho, rel=SAME_RATE_RTOL)
+    assert direct.distance == pytest.approx(ref.distance, rel=1e-6)
+    assert _close(direct.gains.as_array(), ref.gains.as_array(), 1e-6)
+
+
+def test_backend_that_cannot_run_the_solver_is_refused(point_mass):
+    p = point_mass
+    with pytest.raises(SpecError, match="backend"):
+        syn._tune(p.bounds, p.limits, stiffness=p.environment, solver="SCS", backend="direct")
 
 
 # --------------------------------------------------------------------------- infeasibility messages
