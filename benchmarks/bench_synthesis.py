@@ -1,16 +1,22 @@
-"""Speed of the gain design (:func:`lyapforce.synthesis.tune`), and Clarabel against SCS.
+"""Speed of the gain design (:func:`lyapforce.synthesis.tune`): warm and cold, against SCS.
 
-Rows:
+Rows (each says whether its peer is another solver or the project itself, "self"):
 
-- warm ``tune`` on the point-mass example (compiled DPP problems reused; best of 3), target
-  < 1 s. Peer: the first ``tune`` of a fresh process (import, symbolic derivation, sympy
-  split of the blocks, cvxpy compilation), in a subprocess; ratio = cold / warm.
-- ``tune`` with SCS against Clarabel on the same problem, both at the stated tolerances
-  (Clarabel: tol_feas = SOLVER_FEAS_TOL, gaps SYNTHESIS_SOLVER_GAP_TOL; SCS: eps_abs =
-  eps_rel = SOLVER_FEAS_TOL); ratio = SCS / Clarabel wall time; the note gives the relative
-  difference of the optimum ω* and both certificates.
-- one stage-(ii) SDP (the dissipation problem at fixed ρ), solver time only, same tolerances;
-  ratio = SCS / Clarabel.
+- warm ``tune`` on the default problem (UR5 bounds computed once, outside the timing) and on
+  the point-mass example: best of 5 calls in this process, target <= 50 ms. Peer (self): the
+  same design through the cvxpy path (Clarabel, problems compiled once, Parameters set per
+  solve); ratio = cvxpy path / direct. The note gives the relative difference of ω*.
+- cold ``tune``: the first call in a fresh process (imports, the symbolic derivation, the
+  sympy split of the blocks), in a subprocess, point-mass example. Peer (self): the same with
+  the cvxpy path (adds cvxpy's import and compilation); ratio = cvxpy / direct.
+- ``tune`` with SCS (peer: another solver, through cvxpy, every solve cold,
+  ``warm_start=False``) against Clarabel direct, both at the stated tolerances (Clarabel:
+  tol_feas = SOLVER_FEAS_TOL, gaps SYNTHESIS_SOLVER_GAP_TOL; SCS: eps_abs = eps_rel =
+  SOLVER_FEAS_TOL); ratio = SCS / Clarabel wall time; the note compares ω* and certificates.
+- one stage-(ii) SDP (dissipation at fixed ρ): Clarabel handed the data directly, wall time
+  of the call (building the conic data included), against SCS through cvxpy (cold,
+  ``warm_start=False``, wall time of ``solve``); ratio = SCS / Clarabel. The note also gives
+  Clarabel through cvxpy (self).
 """
 
 from __future__ import annotations
@@ -19,103 +25,137 @@ import json
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 from _row import Row
 
-from lyapforce import load_problem
+from lyapforce import SolverInaccurateWarning, load_problem
 from lyapforce import synthesis as syn
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "point_mass.toml"
-TARGET_S = 1.0
+TARGET_S = 0.050
 
 _COLD = """
 import json, time
 t0 = time.perf_counter()
 from lyapforce import load_problem
-from lyapforce.synthesis import tune
+from lyapforce import synthesis as syn
 p = load_problem({path!r})
-r = tune(p.bounds, p.limits, stiffness=p.environment, design=p.design)
+r = syn._tune(p.bounds, p.limits, stiffness=p.environment, design=p.design, backend={backend!r})
 print(json.dumps({{"wall": time.perf_counter() - t0, "w": r.force_rate_max}}))
 """
 
 
-def _tune(p, solver: str = "CLARABEL"):
-    return syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design, solver=solver)
+def _tune(p, bounds, *, solver: str = "CLARABEL", backend: str | None = None):
+    return syn._tune(bounds, p.limits, stiffness=p.environment, design=p.design, solver=solver, backend=backend)
+
+
+def _warm(p, bounds, backend: str, repeat: int = 5):
+    _tune(p, bounds, backend=backend)  # derivation, blocks (and the cvxpy compilation) done
+    best, res = float("inf"), None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        res = _tune(p, bounds, backend=backend)
+        best = min(best, time.perf_counter() - t0)
+    return best, res
+
+
+def _cold(backend: str) -> float:
+    code = _COLD.format(path=str(EXAMPLE), backend=backend)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return float(json.loads(proc.stdout.strip().splitlines()[-1])["wall"])
 
 
 def rows() -> list[Row]:
-    p = load_problem(EXAMPLE)
-    _tune(p)  # compile
-    warm = float("inf")
-    for _ in range(3):
-        t0 = time.perf_counter()
-        r_cl = _tune(p)
-        warm = min(warm, time.perf_counter() - t0)
-    proc = subprocess.run(
-        [sys.executable, "-c", _COLD.format(path=str(EXAMPLE))], capture_output=True, text=True, check=True
-    )
-    cold = json.loads(proc.stdout.strip().splitlines()[-1])["wall"]
-    out = [
-        Row(
-            "tune, warm (point-mass example)",
-            warm,
-            "s",
-            f"< {TARGET_S:g} s",
-            warm < TARGET_S,
-            cold / warm,
-            f"{r_cl.stats.solves} SDPs, solver time {r_cl.stats.solver_time:.3f} s (rest: cvxpy parameter "
-            f"updates and the numpy certificate); peer: cold first call in a fresh process "
-            f"({cold:.2f} s); ratio = cold/warm",
-        )
-    ]
+    from lyapforce.bounds import plant_bounds_for
+    from lyapforce.spec import default_problem
 
-    _tune(p, "SCS")  # compile the SCS model
-    t0 = time.perf_counter()
-    r_scs = _tune(p, "SCS")
-    t_scs = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    r_cl = _tune(p)
-    t_cl = time.perf_counter() - t0
-    dw = abs(r_scs.force_rate_max - r_cl.force_rate_max) / r_cl.force_rate_max
-    dkd = abs(r_scs.gains.kd - r_cl.gains.kd) / r_cl.gains.kd
+    pm = load_problem(EXAMPLE)
+    dp = default_problem()
+    cases = {
+        "default problem": (dp, plant_bounds_for(dp, show_progress=False).to_plant_bounds()),
+        "point-mass example": (pm, pm.bounds),
+    }
+    out = []
+    for label, (p, bounds) in cases.items():
+        t_direct, r_direct = _warm(p, bounds, "direct")
+        t_cvx, r_cvx = _warm(p, bounds, "cvxpy", repeat=3)
+        dw = abs(r_direct.force_rate_max - r_cvx.force_rate_max) / r_cvx.force_rate_max
+        out.append(
+            Row(
+                f"tune, warm ({label})",
+                t_direct * 1e3,
+                "ms",
+                f"<= {TARGET_S * 1e3:g} ms",
+                t_direct <= TARGET_S,
+                t_cvx / t_direct,
+                f"{r_direct.stats.solves} SDPs handed to Clarabel directly, solver time "
+                f"{r_direct.stats.solver_time * 1e3:.1f} ms; peer (self): the cvxpy path "
+                f"{t_cvx * 1e3:.0f} ms; ratio = cvxpy/direct; |Δω*|/ω* = {dw:.1e}",
+            )
+        )
+
+    c_direct, c_cvx = _cold("direct"), _cold("cvxpy")
     out.append(
         Row(
-            "tune with SCS vs Clarabel (same problem, stated tolerances)",
+            "tune, cold (first call in a fresh process, point-mass example)",
+            c_direct,
+            "s",
+            ratio=c_cvx / c_direct,
+            note=f"imports, derivation, block split included; peer (self): the cvxpy path "
+            f"{c_cvx:.2f} s (cvxpy import and compilation); ratio = cvxpy/direct",
+        )
+    )
+
+    p = pm
+    with warnings.catch_warnings():  # SCS's inaccurate solves are reported in the note instead
+        warnings.simplefilter("ignore", SolverInaccurateWarning)
+        _tune(p, p.bounds, solver="SCS")  # compile the cvxpy problems
+        t0 = time.perf_counter()
+        r_scs = _tune(p, p.bounds, solver="SCS")
+        t_scs = time.perf_counter() - t0
+    t_cl, r_cl = _warm(p, p.bounds, "direct", repeat=3)
+    dw = abs(r_scs.force_rate_max - r_cl.force_rate_max) / r_cl.force_rate_max
+    out.append(
+        Row(
+            "tune: SCS via cvxpy (cold solves) vs Clarabel direct, point-mass",
             t_scs,
             "s",
             ratio=t_scs / t_cl,
-            note=f"Clarabel {t_cl:.3f} s; ratio = SCS/Clarabel; |Δω*|/ω* = {dw:.1e} (same bisection path), "
-            f"|Δk_D|/k_D = {dkd:.1e}; "
-            f"certified: Clarabel {r_cl.certified}, SCS {r_scs.certified}; "
-            f"SDPs {r_cl.stats.solves} / {r_scs.stats.solves}",
+            note=f"peer: SCS (another solver; warm_start=False), Clarabel {t_cl * 1e3:.0f} ms; "
+            f"ratio = SCS/Clarabel; |Δω*|/ω* = {dw:.1e}; certified: Clarabel {r_cl.certified}, "
+            f"SCS {r_scs.certified} (inaccurate: {r_scs.inaccurate}); SDPs {r_cl.stats.solves} / {r_scs.stats.solves}",
         )
     )
 
-    # a single stage-(ii) SDP at the designed ρ, solver time only
-    times = {}
-    values = {}
-    for solver in ("CLARABEL", "SCS"):
-        m = syn._model(solver)
-        m.set_problem(p.bounds, p.limits, p.design.robustness_min)
-        m.diss_scale = 1.0
-        m.set_rate(r_cl.force_rate)
-        m.set_rho(r_cl.rho)
+    # one stage-(ii) SDP at the designed ρ and rate
+    d = syn._design(p.bounds, p.limits, p.design.robustness_min)
+    data = syn._lmi_data(d, r_cl.rho, syn._diss_scale(d, r_cl.rho))
+    sdp = syn._SDP("dissipation", d, data, omega=r_cl.force_rate)
+    times, values = {}, {}
+    for name, solve in (
+        ("direct", lambda: syn._solve_clarabel(sdp, syn._solver_options("CLARABEL"))),
+        ("cvxpy-clarabel", lambda: syn._cvxpy_problems().solve(sdp, "CLARABEL", syn._solver_options("CLARABEL"))),
+        ("scs", lambda: syn._cvxpy_problems().solve(sdp, "SCS", syn._solver_options("SCS"))),
+    ):
+        solve()
         best = float("inf")
-        for _ in range(5):  # cold starts: a warm-started SCS re-solve of the same data is free
-            m.dissipation.solve(solver=solver, warm_start=False, **syn._solver_options(solver))
-            best = min(best, float(m.dissipation.solver_stats.solve_time))
-        times[solver] = best
-        values[solver] = float(m.t.value)
-    dt = abs(values["SCS"] - values["CLARABEL"]) / abs(values["CLARABEL"])
+        for _ in range(5):  # every solve cold: a warm-started SCS re-solve of the same data is free
+            t0 = time.perf_counter()
+            sol = solve()
+            best = min(best, time.perf_counter() - t0)
+        times[name], values[name] = best, sol.t
+    dt = abs(values["scs"] - values["direct"]) / abs(values["direct"])
     out.append(
         Row(
-            "one dissipation SDP at fixed rho: SCS vs Clarabel solver time",
-            times["SCS"] * 1e3,
+            "one dissipation SDP at fixed rho: SCS via cvxpy vs Clarabel direct (wall)",
+            times["scs"] * 1e3,
             "ms",
-            ratio=times["SCS"] / times["CLARABEL"],
-            note=f"Clarabel {times['CLARABEL'] * 1e3:.2f} ms; ratio = SCS/Clarabel; best of 5 cold starts; "
-            f"relative difference of the optimum {dt:.1e}",
+            ratio=times["scs"] / times["direct"],
+            note=f"Clarabel direct {times['direct'] * 1e3:.2f} ms (data building included); peer: SCS "
+            f"cold; ratio = SCS/Clarabel; self: Clarabel through cvxpy {times['cvxpy-clarabel'] * 1e3:.2f} ms; "
+            f"best of 5; relative difference of the optimum (SCS) {dt:.1e}",
         )
     )
     return out
