@@ -40,19 +40,19 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
 from . import tolerances as tol
 from .errors import LyapforceError, SimulationError, SpecError
+from .robots import Robot
 from .spec import Gains, PlantBounds, Problem, RobotSpec, to_dict
 
 __all__ = [
     "CONTROLLERS",
     "SCENARIOS",
     "INTEGRATORS",
-    "RobotLike",
     "SensorModel",
     "SimulationMetrics",
     "SimulationResult",
@@ -78,36 +78,6 @@ INTEGRATORS = ("rk4", "semi-implicit")
 DEFAULT_CONTINUOUS_STEP = 5.0e-4
 
 Array = np.ndarray
-
-
-class RobotLike(Protocol):
-    """What the simulator needs from an arm model (:class:`lyapforce.robots.Robot`)."""
-
-    name: str
-
-    def fk(self, q: Array) -> Array:  # pragma: no cover - protocol
-        """Operational point position, m."""
-
-    def jacobian(self, q: Array) -> Array:  # pragma: no cover - protocol
-        """Translational Jacobian (3, 3)."""
-
-    def jacobian_dot(self, q: Array, qd: Array) -> Array:  # pragma: no cover - protocol
-        """Time derivative of the Jacobian."""
-
-    def mass_matrix(self, q: Array) -> Array:  # pragma: no cover - protocol
-        """Joint-space inertia B_Q."""
-
-    def coriolis_matrix(self, q: Array, qd: Array) -> Array:  # pragma: no cover - protocol
-        """Joint-space Coriolis matrix C_Q."""
-
-    def gravity(self, q: Array) -> Array:  # pragma: no cover - protocol
-        """Joint-space gravity g_Q."""
-
-    def forward_dynamics(self, q: Array, qd: Array, tau: Array) -> Array:  # pragma: no cover
-        """Joint accelerations."""
-
-    def ik(self, x: Array, *, branch: str = ..., q_guess: Array | None = None) -> Array:  # pragma: no cover
-        """Inverse kinematics."""
 
 
 # --------------------------------------------------------------------------- data
@@ -571,7 +541,7 @@ class _Setup:
 
 
 def _initial_conditions(
-    robot: RobotLike,
+    robot: Robot,
     problem: Problem,
     scenario: str,
     gains: Gains,
@@ -647,7 +617,7 @@ def simulation_problem(problem: Problem) -> tuple[Problem, str | None]:
     return replace(problem, robot=RobotSpec(name="point")), POINT_MODEL_NOTE
 
 
-def _robot_for(problem: Problem) -> RobotLike:
+def _robot_for(problem: Problem) -> Robot:
     if problem.robot is None:
         raise SpecError(
             "robot",
@@ -667,7 +637,7 @@ def simulate(
     controller: str = "paper",
     scenario: str = "contact",
     rho: float | None = None,
-    robot: RobotLike | None = None,
+    robot: Robot | None = None,
     duration: float | None = None,
     sample_period: float | None = None,
     step: float | None = None,
@@ -700,7 +670,7 @@ def simulate(
         steps by ``setpoint_step`` m along the plane at a third of the run.
     rho : float, optional
         ρ of the gains' certificate, used for V(t). None: V is not computed.
-    robot : RobotLike, optional
+    robot : Robot, optional
         A loaded arm model (saves loading it again); default ``load_robot(problem.robot)``.
     duration : float, optional
         Simulated time, s; default ``problem.simulation.duration``.
@@ -816,7 +786,7 @@ def simulate(
 Law = Callable[[Array, Array, Array, Array, Array, Array, Array], Array]
 
 
-def _make_law(robot: RobotLike, controller: str, gains: Gains, f_d: Array, m_d: float | None) -> Law:
+def _make_law(robot: Robot, controller: str, gains: Gains, f_d: Array, m_d: float | None) -> Law:
     kp, kd, kf, ki = gains.kp, gains.kd, gains.kf, gains.ki
     gravity = robot.gravity
     if controller == "paper":
@@ -875,39 +845,12 @@ def _divergence(x: Array, xdot: Array, x_inf: Array) -> str:
     return f"end-effector speed above {tol.DIVERGENCE_SPEED:g} m/s"
 
 
-def _kinematics(robot: RobotLike) -> Callable[[Array], tuple[Array, Array]]:
-    combined = getattr(robot, "kinematics", None)
-    if callable(combined):
-        return combined  # type: ignore[return-value]
-    from .robots import PinocchioRobot
-
-    if isinstance(robot, PinocchioRobot):
-        # One Pinocchio call gives both: computeFrameJacobian runs the forward kinematics
-        # and updates the frame placement (the inner loop is interpreter-bound).
-        import pinocchio as pin
-
-        model, data, fid = robot.model, robot.data, robot.frame_id
-        frame_jacobian, lwa, oMf = pin.computeFrameJacobian, pin.LOCAL_WORLD_ALIGNED, data.oMf
-
-        def kin_pin(q: Array) -> tuple[Array, Array]:
-            J = frame_jacobian(model, data, q, fid, lwa)[:3]
-            return oMf[fid].translation.copy(), J
-
-        return kin_pin
-    fk, jac = robot.fk, robot.jacobian
-
-    def kin(q: Array) -> tuple[Array, Array]:
-        return fk(q), jac(q)
-
-    return kin
-
-
 def _run_digital(
-    robot: RobotLike, law: Law, setup: _Setup, *, n: Array, x0: Array, k: float, f_d: Array,
+    robot: Robot, law: Law, setup: _Setup, *, n: Array, x0: Array, k: float, f_d: Array,
     x_inf: Array, T: float, substeps: int, duration: float, integrator: str, sensor: SensorModel,
 ) -> _Record:
     """Sample-by-sample loop: measure, control, hold tau over T, integrate the plant."""
-    kin = _kinematics(robot)
+    kin = robot.kinematics  # (x, J) in one pass (one Pinocchio call for Pinocchio arms)
     aba = robot.forward_dynamics
     c0 = float(n @ x0)
     zero = np.zeros(3)
@@ -992,11 +935,11 @@ def _run_digital(
 
 
 def _run_continuous(
-    robot: RobotLike, law: Law, setup: _Setup, *, n: Array, x0: Array, k: float, f_d: Array,
+    robot: Robot, law: Law, setup: _Setup, *, n: Array, x0: Array, k: float, f_d: Array,
     x_inf: Array, h: float, duration: float, integrator: str,
 ) -> _Record:
     """Continuous-time controller: the force integral is a state; the law acts at every stage."""
-    kin = _kinematics(robot)
+    kin = robot.kinematics  # (x, J) in one pass (one Pinocchio call for Pinocchio arms)
     aba = robot.forward_dynamics
     c0 = float(n @ x0)
     zero = np.zeros(3)
@@ -1057,7 +1000,7 @@ def _run_continuous(
     return rec
 
 
-def _operational_inertia(robot: RobotLike, q: Array, J: Array) -> Array:
+def _operational_inertia(robot: Robot, q: Array, J: Array) -> Array:
     """B = J^{-T} B_Q J^{-1}, eq. (3a), for a stack of configurations."""
     M = np.stack([robot.mass_matrix(qi) for qi in q])
     Jinv = np.linalg.inv(J)
@@ -1066,7 +1009,7 @@ def _operational_inertia(robot: RobotLike, q: Array, J: Array) -> Array:
 
 
 def _assemble(
-    robot: RobotLike, problem: Problem, rec: _Record, *, gains: Gains, rho: float | None,
+    robot: Robot, problem: Problem, rec: _Record, *, gains: Gains, rho: float | None,
     controller: str, scenario: str, n: Array, x0: Array, k: float, f_dn: float, x_inf: Array,
     f_inf: Array, T: float, h: float, integrator: str, wall: float, t_event: float,
     compute_lyapunov: bool,
