@@ -737,7 +737,8 @@ class SolveStats:
     solver : str
         ``"CLARABEL"`` or ``"SCS"``.
     status : str
-        cvxpy status of the solve that produced the returned gains.
+        Status of the solve that produced the returned gains, in cvxpy's names (``"optimal"``,
+        ``"infeasible"``, ``"user_limit"``, ...; Clarabel's own statuses mapped as cvxpy maps them).
     solves : int
         Number of SDPs solved (bisections and sweeps included).
     inaccurate : int
@@ -1165,7 +1166,7 @@ def tune(
         the best ρ is the smallest (42) admits, ``ρ = ω(1 + ε)/(1 − ε)²``, because (41) and
         (43) only get harder as ρ grows; ω* is found by bisection on ω, one SDP per step.
     (ii) fix ω = (1 − ``rate_backoff``)·ω* (ω* itself when the limits or a fixed ρ, not
-         (41)/(43), cap it: then the LMIs still have room at ω*) and sweep ρ (DPP Parameter;
+         (41)/(43), cap it: then the LMIs still have room at ω*) and sweep ρ (one SDP per ρ;
          grid, then golden section in log ρ) maximising the scaled dissipation margin
          ``λ_min(D⁻¹ Q38 D⁻¹)``, D = diag(1, ρ), at the nominal bounds (N·s/m). With the
          present blocks ``D⁻¹ Q38 D⁻¹ = [[k_D − ρ(λ_M + Φ/2), −k_D/2], [−k_D/2, k_P/ρ]]``
@@ -1191,7 +1192,7 @@ def tune(
     design : DesignSpec, optional
         ``robustness_min`` (γ >= 1) and optionally a fixed ``rho``.
     solver : str
-        ``"CLARABEL"`` (default) or ``"SCS"``.
+        ``"CLARABEL"`` (default; the SDPs are handed to it directly) or ``"SCS"`` (through cvxpy).
     rate_backoff : float
         Fraction of ω* given up in stage (ii), in [0, 1).
     solver_options : dict, optional
@@ -1428,7 +1429,7 @@ def repair(
     Minimises ``‖r‖`` with ``r = ((k_P−k_P⁰)/k_P⁰, (k_D−k_D⁰)/k_D⁰, (k'_F−k'_F⁰)/k'_F⁰,
     (k_I−k_I⁰)/k_I⁰)``, ``k'_F = 1 + k_F`` (k_F may be 0), subject to the LMIs of (38) and
     (40) with relative margin ε at λ_M, Φ multiplied by ``robustness``, and the limits. For
-    each ρ this is an SDP; ρ is swept (DPP Parameter: grid, then golden section in log ρ) over
+    each ρ this is an SDP; ρ is swept (one SDP per ρ: grid, then golden section in log ρ) over
     the range where the limits admit certified gains. The 1-norm (default) tends to change as
     few gains as possible. Gains already certified (at that robustness) are returned unchanged.
 
@@ -1447,7 +1448,7 @@ def repair(
     norm : str
         ``"l1"`` (default), ``"l2"`` or ``"linf"``.
     solver : str
-        ``"CLARABEL"`` (default) or ``"SCS"``.
+        ``"CLARABEL"`` (default; the SDPs are handed to it directly) or ``"SCS"`` (through cvxpy).
     solver_options : dict, optional
         Extra solver settings (see :func:`tune`).
 
