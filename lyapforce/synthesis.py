@@ -1116,8 +1116,15 @@ def _diagnose(cnt: _Counter, bounds: PlantBounds, limits: GainLimits, gamma: flo
     return InfeasibleError(msg, blocking=tuple(blocking), suggestion=suggestion)
 
 
-def _golden_max(f: Callable[[float], float], lo: float, hi: float, n_grid: int, iters: int) -> tuple[float, float]:
-    """Maximise ``f`` over ``[lo, hi]`` in log scale: grid, then golden section around the best."""
+def _golden_max(
+    f: Callable[[float], float], lo: float, hi: float, n_grid: int, iters: int,
+    rtol: float = SYNTHESIS_BISECTION_RTOL,
+) -> tuple[float, float]:
+    """Maximise ``f`` over ``[lo, hi]`` in log scale: grid, then golden section around the best.
+
+    The golden section stops after ``iters`` steps or once its bracket is narrower than
+    ``rtol`` (relative, the accuracy every other ρ search of the design is held to).
+    """
     if hi <= lo * (1 + 1e-12):
         return lo, f(lo)
     xs = np.geomspace(lo, hi, n_grid)
@@ -1130,6 +1137,8 @@ def _golden_max(f: Callable[[float], float], lo: float, hi: float, n_grid: int, 
     c, d = b - g * (b - a), a + g * (b - a)
     fc, fd = f(math.exp(c)), f(math.exp(d))
     for _ in range(iters):
+        if b - a <= math.log1p(rtol):
+            break
         if fc >= fd:
             b, d, fd = d, c, fc
             c = b - g * (b - a)
