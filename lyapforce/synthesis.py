@@ -110,8 +110,15 @@ REPAIR_DISTANCE = (
 )
 
 _EPS = SYNTHESIS_LMI_MARGIN
-#: ρ used for a target rate ω in stage (i): the smallest the (42) margin admits, plus ε.
-_RHO_PER_RATE = (1.0 + _EPS) / (1.0 - _EPS) ** 2
+
+
+def _rho_per_rate(eps: float) -> float:
+    """ρ/ω used for a target rate ω: the smallest the (42) margin ε admits, ω/(1 − ε)², plus ε."""
+    return (1.0 + eps) / (1.0 - eps) ** 2
+
+
+#: ρ used for a target rate ω in stage (i), at the design margin ε.
+_RHO_PER_RATE = _rho_per_rate(_EPS)
 
 
 # --------------------------------------------------------------------------- symbolic blocks
@@ -208,8 +215,8 @@ class _Design:
 
     @property
     def rho_per_rate(self) -> float:
-        """ρ used for a target rate ω: the smallest the (42) margin admits, plus ε."""
-        return (1.0 + self.eps) / (1.0 - self.eps) ** 2
+        """ρ/ω for a target rate ω at this design's margin ε (:func:`_rho_per_rate`)."""
+        return _rho_per_rate(self.eps)
 
 
 def _design(
