@@ -42,13 +42,13 @@ t0 = time.perf_counter()
 from lyapforce import load_problem
 from lyapforce import synthesis as syn
 p = load_problem({path!r})
-r = syn._tune(p.bounds, p.limits, stiffness=p.environment, design=p.design, backend={backend!r})
+r = syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design, backend={backend!r})
 print(json.dumps({{"wall": time.perf_counter() - t0, "w": r.force_rate_max}}))
 """
 
 
 def _tune(p, bounds, *, solver: str = "CLARABEL", backend: str | None = None):
-    return syn._tune(bounds, p.limits, stiffness=p.environment, design=p.design, solver=solver, backend=backend)
+    return syn.tune(bounds, p.limits, stiffness=p.environment, design=p.design, solver=solver, backend=backend)
 
 
 def _warm(p, bounds, backend: str, repeat: int = 5):

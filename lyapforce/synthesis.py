@@ -1170,6 +1170,7 @@ def tune(
     solver: str = "CLARABEL",
     rate_backoff: float = RATE_BACKOFF,
     solver_options: dict[str, Any] | None = None,
+    backend: str | None = None,
 ) -> TuneResult:
     r"""Design certified gains: maximise the force-loop rate, then the dissipation margin.
 
@@ -1215,6 +1216,10 @@ def tune(
         Extra solver settings, overriding the stated tolerances (Clarabel: ``tol_feas =
         SOLVER_FEAS_TOL``, ``tol_gap_abs = tol_gap_rel = SYNTHESIS_SOLVER_GAP_TOL``; SCS:
         ``eps_abs = eps_rel = SOLVER_FEAS_TOL``).
+    backend : str, optional
+        How the SDPs are solved: ``"direct"`` (Clarabel given the conic data itself; the
+        default for Clarabel) or ``"cvxpy"`` (through cvxpy: the reference path, and the only
+        one for SCS). Both give the same design within the tolerances stated in the tests.
 
     Returns
     -------
@@ -1239,24 +1244,6 @@ def tune(
     SolverInaccurateWarning
         When a solve behind the result returned ``optimal_inaccurate``.
     """
-    return _tune(
-        bounds, limits, stiffness=stiffness, design=design, solver=solver, rate_backoff=rate_backoff,
-        solver_options=solver_options,
-    )
-
-
-def _tune(
-    bounds: PlantBounds,
-    limits: GainLimits,
-    *,
-    stiffness: StiffnessLike,
-    design: DesignSpec | None = None,
-    solver: str = "CLARABEL",
-    rate_backoff: float = RATE_BACKOFF,
-    solver_options: dict[str, Any] | None = None,
-    backend: str | None = None,
-) -> TuneResult:
-    """:func:`tune` on a chosen backend (:data:`_BACKENDS`; default: direct for Clarabel)."""
     t0 = time.perf_counter()
     bounds, limits, design, solver = _validate(bounds, limits, design, solver)
     kpair = stiffness_pair(stiffness)
@@ -1335,7 +1322,7 @@ def _tune(
             "stage-(ii) gains (largest margin, k_F not minimised) are returned"
         )
         cnt.notes.append(note)
-        warnings.warn(note + ".", SolverInaccurateWarning, stacklevel=3)
+        warnings.warn(note + ".", SolverInaccurateWarning, stacklevel=2)
         sol = _solve(sdp_at(rho_best), cnt)
         if not _ok(sol.status, cnt, f"re-solving stage (ii) at ρ = {rho_best:.6g} 1/s"):
             raise SolverError(f"{solver} failed at the chosen ρ = {rho_best:g} 1/s (status {sol.status}).")
@@ -1373,7 +1360,7 @@ def _finish_tune(
             + "; ".join(n for n in cnt.all_notes() if "stage (iii)" not in n)
             + "); the gains pass the numpy certificate but the optimum may be off.",
             SolverInaccurateWarning,
-            stacklevel=4,
+            stacklevel=3,
         )
     return TuneResult(
         certified=True,
@@ -1439,6 +1426,7 @@ def repair(
     norm: str = "l1",
     solver: str = "CLARABEL",
     solver_options: dict[str, Any] | None = None,
+    backend: str | None = None,
 ) -> RepairResult:
     r"""The nearest certified gains, in a scale-aware distance (:data:`REPAIR_DISTANCE`).
 
@@ -1467,6 +1455,10 @@ def repair(
         ``"CLARABEL"`` (default; the SDPs are handed to it directly) or ``"SCS"`` (through cvxpy).
     solver_options : dict, optional
         Extra solver settings (see :func:`tune`).
+    backend : str, optional
+        How the SDPs are solved: ``"direct"`` (Clarabel given the conic data itself; the
+        default for Clarabel) or ``"cvxpy"`` (through cvxpy: the reference path, and the only
+        one for SCS). Both give the same design within the tolerances stated in the tests.
 
     Returns
     -------
@@ -1481,25 +1473,6 @@ def repair(
     SpecError
         For invalid arguments.
     """
-    return _repair(
-        gains, bounds, limits, robustness=robustness, stiffness=stiffness, norm=norm, solver=solver,
-        solver_options=solver_options,
-    )
-
-
-def _repair(
-    gains: Gains,
-    bounds: PlantBounds,
-    limits: GainLimits | None = None,
-    *,
-    robustness: float = 1.0,
-    stiffness: StiffnessLike = None,
-    norm: str = "l1",
-    solver: str = "CLARABEL",
-    solver_options: dict[str, Any] | None = None,
-    backend: str | None = None,
-) -> RepairResult:
-    """:func:`repair` on a chosen backend (:data:`_BACKENDS`; default: direct for Clarabel)."""
     t0 = time.perf_counter()
     g0 = gains if isinstance(gains, Gains) else Gains(**gains)
     if limits is None:
@@ -1600,7 +1573,7 @@ def _repair(
             + "; ".join(cnt.all_notes())
             + "); the repaired gains pass the numpy certificate but may not be the nearest.",
             SolverInaccurateWarning,
-            stacklevel=3,
+            stacklevel=2,
         )
     r = relative_changes(g0, g1)
     changes = tuple(

@@ -452,10 +452,10 @@ def test_results_do_not_depend_on_the_call_history(point_mass, backend):
     p = point_mass
 
     def tune(bounds=p.bounds, limits=p.limits, design=p.design, **kw):
-        return syn._tune(bounds, limits, stiffness=p.environment, design=design, backend=backend, **kw)
+        return syn.tune(bounds, limits, stiffness=p.environment, design=design, backend=backend, **kw)
 
     def repair(gains=BAD, bounds=p.bounds, **kw):
-        return syn._repair(gains, bounds, stiffness=(1e4, 4e4), backend=backend, **kw)
+        return syn.repair(gains, bounds, stiffness=(1e4, 4e4), backend=backend, **kw)
 
     first_tune, first_repair = tune(), repair()
     with pytest.raises(SolverError):
@@ -546,8 +546,8 @@ def test_direct_tune_matches_the_cvxpy_path(which, point_mass, default_design):
     else:
         p, bounds = point_mass, point_mass.bounds
     kw = dict(stiffness=p.environment, design=p.design)
-    direct = syn._tune(bounds, p.limits, backend="direct", **kw)
-    ref = syn._tune(bounds, p.limits, backend="cvxpy", **kw)
+    direct = syn.tune(bounds, p.limits, backend="direct", **kw)
+    ref = syn.tune(bounds, p.limits, backend="cvxpy", **kw)
     assert direct.certified and direct.check.certified and direct.robust_check.certified
     assert direct.force_rate_max == pytest.approx(ref.force_rate_max, rel=SAME_RATE_RTOL)
     assert direct.rho == pytest.approx(ref.rho, rel=SAME_RATE_RTOL)
@@ -561,8 +561,8 @@ def test_direct_tune_matches_the_cvxpy_path(which, point_mass, default_design):
 @pytest.mark.parametrize("norm", ["l1", "l2", "linf"])
 def test_direct_repair_matches_the_cvxpy_path(point_mass, norm):
     kw = dict(norm=norm, stiffness=(1e4, 4e4))
-    direct = syn._repair(BAD, point_mass.bounds, backend="direct", **kw)
-    ref = syn._repair(BAD, point_mass.bounds, backend="cvxpy", **kw)
+    direct = syn.repair(BAD, point_mass.bounds, backend="direct", **kw)
+    ref = syn.repair(BAD, point_mass.bounds, backend="cvxpy", **kw)
     assert direct.rho == pytest.approx(ref.rho, rel=SAME_RATE_RTOL)
     assert direct.distance == pytest.approx(ref.distance, rel=1e-6)
     assert _close(direct.gains.as_array(), ref.gains.as_array(), 1e-6)
@@ -571,7 +571,7 @@ def test_direct_repair_matches_the_cvxpy_path(point_mass, norm):
 def test_backend_that_cannot_run_the_solver_is_refused(point_mass):
     p = point_mass
     with pytest.raises(SpecError, match="backend"):
-        syn._tune(p.bounds, p.limits, stiffness=p.environment, solver="SCS", backend="direct")
+        syn.tune(p.bounds, p.limits, stiffness=p.environment, solver="SCS", backend="direct")
 
 
 # --------------------------------------------------------------------------- infeasibility messages
