@@ -3,7 +3,8 @@
 Rows (each says whether its peer is another solver or the project itself, "self"):
 
 - warm ``tune`` on the default problem (UR5 bounds computed once, outside the timing) and on
-  the point-mass example: best of 5 calls in this process, target <= 50 ms. Peer (self): the
+  the point-mass example: best of 5 calls in this process (wall; the note adds CPU time),
+  target <= 50 ms. Peer (self): the
   same design through the cvxpy path (Clarabel, problems compiled once, Parameters set per
   solve); ratio = cvxpy path / direct. The note gives the relative difference of ω*.
 - cold ``tune``: the first call in a fresh process (imports, the symbolic derivation, the
@@ -53,12 +54,12 @@ def _tune(p, bounds, *, solver: str = "CLARABEL", backend: str | None = None):
 
 def _warm(p, bounds, backend: str, repeat: int = 5):
     _tune(p, bounds, backend=backend)  # derivation, blocks (and the cvxpy compilation) done
-    best, res = float("inf"), None
+    best, cpu, res = float("inf"), float("inf"), None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = _tune(p, bounds, backend=backend)
-        best = min(best, time.perf_counter() - t0)
-    return best, res
+        best, cpu = min(best, time.perf_counter() - t0), min(cpu, time.process_time() - c0)
+    return best, res, cpu
 
 
 def _cold(backend: str) -> float:
@@ -79,8 +80,8 @@ def rows() -> list[Row]:
     }
     out = []
     for label, (p, bounds) in cases.items():
-        t_direct, r_direct = _warm(p, bounds, "direct")
-        t_cvx, r_cvx = _warm(p, bounds, "cvxpy", repeat=3)
+        t_direct, r_direct, cpu_direct = _warm(p, bounds, "direct")
+        t_cvx, r_cvx, _ = _warm(p, bounds, "cvxpy", repeat=3)
         dw = abs(r_direct.force_rate_max - r_cvx.force_rate_max) / r_cvx.force_rate_max
         out.append(
             Row(
@@ -91,7 +92,8 @@ def rows() -> list[Row]:
                 t_direct <= TARGET_S,
                 t_cvx / t_direct,
                 f"{r_direct.stats.solves} SDPs handed to Clarabel directly, solver time "
-                f"{r_direct.stats.solver_time * 1e3:.1f} ms; peer (self): the cvxpy path "
+                f"{r_direct.stats.solver_time * 1e3:.1f} ms, process CPU time {cpu_direct * 1e3:.0f} ms "
+                f"(wall exceeds it on a loaded machine); peer (self): the cvxpy path "
                 f"{t_cvx * 1e3:.0f} ms; ratio = cvxpy/direct; |Δω*|/ω* = {dw:.1e}",
             )
         )
@@ -115,7 +117,7 @@ def rows() -> list[Row]:
         t0 = time.perf_counter()
         r_scs = _tune(p, p.bounds, solver="SCS")
         t_scs = time.perf_counter() - t0
-    t_cl, r_cl = _warm(p, p.bounds, "direct", repeat=3)
+    t_cl, r_cl, _ = _warm(p, p.bounds, "direct", repeat=3)
     dw = abs(r_scs.force_rate_max - r_cl.force_rate_max) / r_cl.force_rate_max
     out.append(
         Row(
