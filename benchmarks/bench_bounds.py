@@ -3,10 +3,14 @@
 Rows:
 
 * ``compute_bounds`` on the UR5 default workspace (27 structured + 512 Sobol points,
-  refinement on), model already loaded: wall time, target < 2 s. Peer: the same search
-  with ∂B/∂x by central finite differences through the inverse kinematics (what one does
-  without Pinocchio's derivatives: 6 extra IK solves and B evaluations per point); ratio =
-  peer / ours, the largest relative difference of (λ_m, λ_M, Φ) in the note.
+  refinement on) on one IK branch (``left_up``), model already loaded: wall time, target
+  < 2 s. Peer: the same search with ∂B/∂x by central finite differences through the inverse
+  kinematics (what one does without Pinocchio's derivatives: 6 extra IK solves and B
+  evaluations per point); ratio = peer / ours, the largest relative difference of
+  (λ_m, λ_M, Φ) in the note.
+* the same with the default ``branch = "worst"``: all four UR5 branches bounded, worst case
+  kept; target < 8 s (four single-branch searches and one seed sweep at the centre); ratio =
+  worst / one branch.
 * exact ∂B/∂x at one configuration (:meth:`Robot.dB_dx`) against the same central
   differences; ratio = finite differences / exact, the relative error in the note.
 * φ(x) = max over unit e of ‖Σ e_i ∂B/∂x_i‖ for all sample points, vectorised
@@ -27,6 +31,8 @@ from lyapforce.bounds import DEFAULT_DIRECTIONS, _half_sphere, compute_bounds, p
 from lyapforce.robots import ur5
 from lyapforce.spec import default_problem
 
+TARGET_WORST_S = 8.0
+
 TARGET_S = 2.0
 H = 1e-6  # m, central-difference step
 
@@ -43,8 +49,8 @@ def _fd_dB(robot, q: np.ndarray) -> np.ndarray:
     for i in range(3):
         e = np.zeros(3)
         e[i] = H
-        qp = robot.ik(x + e, branch="any", q_guess=q)
-        qm = robot.ik(x - e, branch="any", q_guess=q)
+        qp = robot.ik(x + e, branch=robot.branch_of(q), q_guess=q)
+        qm = robot.ik(x - e, branch=robot.branch_of(q), q_guess=q)
         D[i] = (robot.operational(qp).B - robot.operational(qm).B) / (2 * H)
     return D
 
@@ -83,10 +89,14 @@ def _phi_loop(D: np.ndarray) -> np.ndarray:
 
 
 def rows() -> list[Row]:
-    ws = default_problem().workspace
+    from dataclasses import replace
+
+    ws_worst = default_problem().workspace
+    ws = replace(ws_worst, branch="left_up")
     robot = ur5()
     compute_bounds(robot, ws, show_progress=False)  # warm-up (imports, caches)
     t_ours, ours = _best(lambda: compute_bounds(robot, ws, show_progress=False))
+    t_worst, worst = _best(lambda: compute_bounds(robot, ws_worst, show_progress=False), repeat=2)
     fd = _fd_robot()
     t_peer, peer = _best(lambda: compute_bounds(fd, ws, show_progress=False), repeat=1)
     diff = max(
@@ -95,14 +105,24 @@ def rows() -> list[Row]:
     )
     out = [
         Row(
-            name="bounds: UR5 default workspace (539 pts + refine)",
+            name="bounds: UR5 default workspace, one branch (539 pts + refine)",
             value=t_ours,
             unit="s",
             target=f"< {TARGET_S:g} s",
             met=t_ours < TARGET_S,
             ratio=t_peer / t_ours,
             note=f"peer = same search, FD dB/dx via IK ({t_peer:.3g} s); peer/ours; max rel. diff {diff:.1e}",
-        )
+        ),
+        Row(
+            name="bounds: UR5 default workspace, worst over 4 branches",
+            value=t_worst,
+            unit="s",
+            target=f"< {TARGET_WORST_S:g} s",
+            met=t_worst < TARGET_WORST_S,
+            ratio=t_worst / t_ours,
+            note=f"ratio = worst / one branch; lambda_max {worst.lambda_max:.4g} kg on "
+            f"{worst.lambda_max_at.branch}, {len(worst.branches)} branches",
+        ),
     ]
 
     q = robot.reference_q

@@ -15,17 +15,25 @@ Since the ``D_i`` are symmetric, ``φ(x) = max_{‖e‖=‖v‖=1} |v^T (Σ e_i 
 = max_{‖v‖=1} ‖(v^T D_i v)_i‖``.
 
 :func:`compute_bounds` samples the box (its corners, face and edge midpoints, centre and
-a scrambled Sobol sequence), solves the inverse kinematics on the stated branch at each
-point, evaluates ``B`` and the exact ``∂B/∂x`` (:meth:`lyapforce.robots.Robot.dB_dx`),
+a scrambled Sobol sequence), solves the inverse kinematics on an IK branch at each point, evaluates ``B`` and the exact ``∂B/∂x`` (:meth:`lyapforce.robots.Robot.dB_dx`),
 searches unit directions ``e`` (a Fibonacci half-sphere, then an alternating
 ``e ← w(v)/‖w(v)‖``, ``v ← top eigenvector`` ascent), and refines each extreme with a
 bounded local optimiser (``scipy.optimize.minimize``, L-BFGS-B). The result is a *sampled
 estimate*, not a guaranteed bound: nothing certifies that no sharper extreme hides between
 samples. ``safety_factor`` inflates λ_M and Φ and deflates λ_m to cover that risk.
+
+The bounds hold on one IK branch (shoulder × elbow, defined geometrically in
+:mod:`lyapforce.robots`): ``B(x)`` differs between the poses that place the operational point
+at ``x``. With ``workspace.branch = "worst"`` (the default) every branch of the arm is
+bounded over the box, branches that do not reach every point of it within the joint limits
+are left out (the arm cannot work on them there without crossing a singularity), and the
+result is the worst case over the rest: the smallest λ_m and σ_min(J), the largest λ_M and
+Φ, each with the branch it comes from (:attr:`Extremum.branch`, :attr:`BoundsResult.branches`).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -34,15 +42,17 @@ import numpy as np
 
 from . import tolerances as tol
 from ._progress import progress_bar
-from .errors import RobotModelError, SingularWorkspaceError, SpecError
-from .robots import Robot, load_robot
-from .spec import PlantBounds, Problem, Workspace
+from .errors import RobotModelError, SingularWorkspaceError, SpecError, UnreachableWorkspaceError
+from .robots import SINGLE_BRANCH, WORST_BRANCH, Robot, load_robot
+from .spec import PlantBounds, Problem, RobotSpec, Workspace
 
 __all__ = [
     "Extremum",
+    "BranchBounds",
     "BoundsResult",
     "compute_bounds",
     "plant_bounds_for",
+    "simulation_branch",
     "phi_unit",
     "DEFAULT_SAMPLES",
     "DEFAULT_DIRECTIONS",
@@ -83,12 +93,47 @@ class Extremum:
         Joint configuration, rad (or m).
     direction : (3,) tuple, optional
         For Φ: the unit error direction ``e/‖e‖`` attaining it.
+    branch : str, optional
+        The IK branch ``q`` lies on (:meth:`lyapforce.robots.Robot.branch_of`).
     """
 
     value: float
     x: Vec3
     q: Vec3
     direction: Vec3 | None = None
+    branch: str | None = None
+
+
+@dataclass(frozen=True)
+class BranchBounds:
+    """λ_m, λ_M, Φ and σ_min(J) over the box on one IK branch.
+
+    Attributes
+    ----------
+    name : str
+        The branch (``"left_up"`` ...; :mod:`lyapforce.robots`).
+    lambda_min, lambda_max : float
+        λ_m (divided by the safety factor) and λ_M (multiplied by it), kg.
+    phi : float
+        Φ (multiplied by the safety factor), kg.
+    sigma_min_J : float
+        Smallest σ_min(J) on the branch over the box, m/rad.
+    lambda_min_at, lambda_max_at, phi_at, sigma_min_J_at : Extremum
+        Where each extreme occurs on this branch (raw values).
+    evaluations : int
+        Point evaluations spent on this branch, refinement included.
+    """
+
+    name: str
+    lambda_min: float
+    lambda_max: float
+    phi: float
+    sigma_min_J: float
+    lambda_min_at: Extremum
+    lambda_max_at: Extremum
+    phi_at: Extremum
+    sigma_min_J_at: Extremum
+    evaluations: int = 0
 
 
 @dataclass(frozen=True)
@@ -104,7 +149,7 @@ class BoundsResult:
     sigma_min_J : float or None
         Smallest σ_min(J) found over the workspace, m/rad.
     lambda_min_at, lambda_max_at, phi_at, sigma_min_J_at : Extremum or None
-        Locations (x, q) of each extreme, with raw values.
+        Locations (x, q) of each extreme, with raw values and the IK branch they lie on.
     kind : str
         ``"sampled estimate"``, ``"guaranteed"`` or ``"user"``.
     samples : int
@@ -116,9 +161,15 @@ class BoundsResult:
     robot : str
         Model name.
     workspace : Workspace or None
-        The box, e_max and IK branch.
+        The box, e_max and IK branch (``"worst"``: every reachable branch).
     refined : bool
         Whether local refinement ran.
+    branches : tuple of BranchBounds
+        One entry per branch bounded; the top-level values are the worst case over them.
+    unreachable_branches : tuple of str
+        Branches of the arm left out of ``"worst"`` because they do not reach the whole box.
+    notes : tuple of str
+        What the numbers rest on.
     """
 
     lambda_min: float | None
@@ -136,6 +187,8 @@ class BoundsResult:
     lambda_max_at: Extremum | None = None
     phi_at: Extremum | None = None
     sigma_min_J_at: Extremum | None = None
+    branches: tuple[BranchBounds, ...] = ()
+    unreachable_branches: tuple[str, ...] = ()
     notes: tuple[str, ...] = field(default_factory=tuple)
 
     def to_plant_bounds(self) -> PlantBounds:
@@ -160,6 +213,15 @@ class BoundsResult:
                 f"  workspace   = {list(w.lower)} .. {list(w.upper)} m, e_max = {w.e_max:g} m, "
                 f"branch {w.branch}; {self.samples} samples, {self.evaluations} evaluations"
             )
+        if len(self.branches) > 1 or self.unreachable_branches:
+            lines.append("  per branch:   lambda_min   lambda_max   phi          sigma_min_J")
+            for b in self.branches:
+                lines.append(
+                    f"    {b.name:<11} {b.lambda_min:<12.6g} {b.lambda_max:<12.6g} {b.phi:<12.6g} "
+                    f"{b.sigma_min_J:.4g}"
+                )
+            for name in self.unreachable_branches:
+                lines.append(f"    {name:<11} not reachable over the whole box (left out)")
         lines.extend(f"  note: {n}" for n in self.notes)
         return "\n".join(lines)
 
@@ -167,7 +229,8 @@ class BoundsResult:
 def _at(e: Extremum | None) -> str:
     if e is None:
         return ""
-    return f"   at x = {_fmt(e.x)} m, q = {_fmt(e.q)}"
+    where = "" if e.branch is None or e.branch == SINGLE_BRANCH else f", branch {e.branch}"
+    return f"   at x = {_fmt(e.x)} m, q = {_fmt(e.q)}{where}"
 
 
 def _fmt(v: Vec3) -> str:
@@ -248,19 +311,22 @@ class _Point(NamedTuple):
 class _Evaluator:
     """Inverse kinematics + B, ∂B/∂x at points of the box, counting evaluations."""
 
-    def __init__(self, robot: Robot, workspace: Workspace) -> None:
+    def __init__(self, robot: Robot, workspace: Workspace, branch: str) -> None:
         self.robot = robot
         self.ws = workspace
+        self.branch = branch
         self.count = 0
 
     def ik(self, x: np.ndarray, q_guess: np.ndarray | None) -> np.ndarray:
         try:
-            return self.robot.ik(x, branch=self.ws.branch, q_guess=q_guess)
+            return self.robot.ik(x, branch=self.branch, q_guess=q_guess)
         except RobotModelError:
-            raise SingularWorkspaceError(
-                f"workspace point x = {_fmt(tuple(x))} m is not reachable by {self.robot.name} on the "
-                f"{self.ws.branch!r} branch within its joint limits; shrink or move the workspace box "
-                "(or try another --branch)."
+            raise UnreachableWorkspaceError(
+                f"workspace point x = {_fmt(tuple(x))} m of the box {_box(self.ws)} is not "
+                f"reachable by {self.robot.name} on the {self.branch!r} branch within its joint "
+                "limits; shrink or move the workspace box, or choose another --branch "
+                f"({', '.join(self.robot.branch_names)}, or {WORST_BRANCH!r} for every branch "
+                "that reaches the box)."
             ) from None
 
     def at(self, x: np.ndarray, q_guess: np.ndarray | None) -> _Point:
@@ -276,6 +342,10 @@ class _Evaluator:
                 "B(x) grows without bound there. Shrink the box or move it away from that point."
             )
         return _Point(q, B, dB, float(s[-1]), U[:, -1], Vt[-1], dJx)
+
+
+def _box(ws: Workspace) -> str:
+    return f"{list(ws.lower)} .. {list(ws.upper)} m"
 
 
 def _structured_points(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -309,7 +379,9 @@ def compute_bounds(
     robot : Robot
         The arm (:func:`lyapforce.robots.load_robot`).
     workspace : Workspace
-        Box in the base frame (m), error radius ``e_max`` (m) and IK branch.
+        Box in the base frame (m), error radius ``e_max`` (m) and IK branch: one of
+        ``robot.branch_names``, or ``"worst"`` for the worst case over every branch that
+        reaches the whole box (module docstring).
     samples : int
         Sobol points added to the 27 structured points of the box (>= 0).
     seed : int
@@ -324,13 +396,18 @@ def compute_bounds(
     Returns
     -------
     BoundsResult
-        ``kind = "sampled estimate"``.
+        ``kind = "sampled estimate"``; ``branches`` holds one entry per branch bounded.
 
     Raises
     ------
+    UnreachableWorkspaceError
+        If a point of the box is unreachable on the named branch, or (``"worst"``) no branch
+        reaches the whole box; the message names the branch(es) and the box.
     SingularWorkspaceError
-        If a point of the box is unreachable on the branch or has σ_min(J) below
+        If a point of the box on a bounded branch has σ_min(J) below
         ``tolerances.SIGMA_MIN_J_THRESHOLD`` (the message names the point).
+    RobotModelError
+        If the named branch is not one of ``robot.branch_names``.
     SpecError
         For ``samples < 0``, ``safety_factor < 1`` or a workspace that is not a Workspace.
     """
@@ -341,6 +418,12 @@ def compute_bounds(
     sf = float(safety_factor)
     if not math.isfinite(sf) or sf < 1.0:
         raise SpecError("safety_factor", f"must be a finite number >= 1 (1 means none), got {safety_factor!r}.")
+    worst = workspace.branch == WORST_BRANCH
+    if worst:
+        names = robot.branch_names
+    else:
+        robot._check_branch_name(workspace.branch)
+        names = (workspace.branch,)
     lo = np.asarray(workspace.lower, dtype=float)
     hi = np.asarray(workspace.upper, dtype=float)
     pts = _structured_points(lo, hi)
@@ -353,53 +436,124 @@ def compute_bounds(
         pts = np.vstack([pts, lo + (hi - lo) * u])
     pts = _unique_rows(pts)
     n = len(pts)
-    ev = _Evaluator(robot, workspace)
-    center = 0.5 * (lo + hi)
     refine_starts = 4 * _REFINE_STARTS if refine else 0
 
+    found: list[BranchBounds] = []
+    missed: list[str] = []
+    evaluations = 0
+    all_names = names
+    if worst and len(names) > 1:
+        # One sweep of the seeds at the centre finds every branch there; a branch missing
+        # at the centre does not reach the whole box (saves a failed search per branch).
+        at_centre = robot.ik_solutions(0.5 * (lo + hi))
+        missed = [b for b in names if b not in at_centre]
+        names = tuple(b for b in names if b in at_centre)
+    with progress_bar(len(names) * (n + refine_starts), f"bounds {robot.name}", show=show_progress) as bar:
+        for name in names:
+            ev = _Evaluator(robot, workspace, name)
+            try:
+                found.append(_bound_branch(ev, pts, lo, hi, refine, sf, bar))
+            except UnreachableWorkspaceError:
+                if not worst:
+                    raise
+                missed.append(name)
+            evaluations += ev.count
+    missed = [b for b in all_names if b in missed]
+    if not found:
+        raise UnreachableWorkspaceError(
+            f"no inverse-kinematics branch of {robot.name} ({', '.join(all_names)}) reaches every point "
+            f"of the box {_box(workspace)} within its joint limits; shrink or move the box."
+        )
+    # The worst case over the branches bounded (ties: the first branch in robot.branch_names).
+    b_lm = min(found, key=lambda b: b.lambda_min)
+    b_lM = max(found, key=lambda b: b.lambda_max)
+    b_ph = max(found, key=lambda b: b.phi)
+    b_sg = min(found, key=lambda b: b.sigma_min_J)
+    which = "" if len(found) == 1 else f" on {len(found)} IK branches ({', '.join(b.name for b in found)})"
+    notes = [
+        f"sampled estimate over {n} points of the box{which}"
+        + (" with local refinement of each extreme" if refine else "")
+        + "; not a guaranteed bound (use safety_factor for margin)",
+    ]
+    if missed:
+        notes.append(
+            f"branches {', '.join(missed)} do not reach the whole box within the joint limits and "
+            "are left out of the worst case"
+        )
+    return BoundsResult(
+        lambda_min=b_lm.lambda_min,
+        lambda_max=b_lM.lambda_max,
+        phi=b_ph.phi,
+        sigma_min_J=b_sg.sigma_min_J,
+        kind=SAMPLED,
+        robot=robot.name,
+        workspace=workspace,
+        safety_factor=sf,
+        samples=n,
+        evaluations=evaluations,
+        refined=bool(refine),
+        notes=tuple(notes),
+        lambda_min_at=b_lm.lambda_min_at,
+        lambda_max_at=b_lM.lambda_max_at,
+        phi_at=b_ph.phi_at,
+        sigma_min_J_at=b_sg.sigma_min_J_at,
+        branches=tuple(found),
+        unreachable_branches=tuple(missed),
+    )
+
+
+def _bound_branch(
+    ev: _Evaluator,
+    pts: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    refine: bool,
+    sf: float,
+    bar,  # noqa: ANN001 - progress bar
+) -> BranchBounds:
+    """Sample, then refine, the four extremes on the evaluator's branch."""
+    n = len(pts)
+    center = 0.5 * (lo + hi)
     Q = np.empty((n, 3))
     Bs = np.empty((n, 3, 3))
     Ds = np.empty((n, 3, 3, 3))
     sig = np.empty(n)
-    with progress_bar(n + refine_starts, f"bounds {robot.name}", show=show_progress) as bar:
-        q_c = ev.ik(center, None)
-        # Continuation: visit the points outwards from the centre and seed each IK with the
-        # solution at the nearest point already solved, so that Newton stays on the branch.
-        order = np.argsort(np.linalg.norm((pts - center) / np.where(hi > lo, hi - lo, 1.0), axis=1))
-        solved_x = np.empty((n + 1, 3))
-        solved_q = np.empty((n + 1, 3))
-        solved_x[0], solved_q[0] = center, q_c
-        for k, p in enumerate(order, start=1):
-            near = int(np.argmin(np.sum((solved_x[:k] - pts[p]) ** 2, axis=1)))
-            pt = ev.at(pts[p], solved_q[near])
-            Q[p], Bs[p], Ds[p], sig[p] = pt.q, pt.B, pt.dB, pt.sigma
-            solved_x[k], solved_q[k] = pts[p], pt.q
-            if k % 64 == 0:
-                bar.advance(64)
-        bar.advance(n % 64)
-        lam = np.linalg.eigvalsh(Bs)
-        phis, dirs = phi_unit(Ds)
-        lam_min_v, lam_max_v = lam[:, 0], lam[:, -1]
-        # (objective to minimise, sample values to rank starts)
-        best: dict[str, tuple[float, np.ndarray, np.ndarray, np.ndarray | None]] = {}
-        for key, vals, sign in (
-            ("lambda_min", lam_min_v, 1.0),
-            ("lambda_max", lam_max_v, -1.0),
-            ("phi", phis, -1.0),
-            ("sigma", sig, 1.0),
-        ):
-            p = int(np.argmin(sign * vals))
-            best[key] = (float(vals[p]), pts[p].copy(), Q[p].copy(), dirs[p].copy() if key == "phi" else None)
-            if refine:
-                order = np.argsort(sign * vals)[:_REFINE_STARTS]
-                for p0 in order:
-                    cand = _refine(ev, key, pts[p0], Q[p0], lo, hi)
-                    if cand is not None and sign * cand[0] < sign * best[key][0]:
-                        best[key] = cand
-                    bar.advance(1)
+    q_c = ev.ik(center, None)
+    # Continuation: visit the points outwards from the centre and seed each IK with the
+    # solution at the nearest point already solved, so that Newton stays on the branch.
+    order = np.argsort(np.linalg.norm((pts - center) / np.where(hi > lo, hi - lo, 1.0), axis=1))
+    solved_x = np.empty((n + 1, 3))
+    solved_q = np.empty((n + 1, 3))
+    solved_x[0], solved_q[0] = center, q_c
+    for k, p in enumerate(order, start=1):
+        near = int(np.argmin(np.sum((solved_x[:k] - pts[p]) ** 2, axis=1)))
+        pt = ev.at(pts[p], solved_q[near])
+        Q[p], Bs[p], Ds[p], sig[p] = pt.q, pt.B, pt.dB, pt.sigma
+        solved_x[k], solved_q[k] = pts[p], pt.q
+        if k % 64 == 0:
+            bar.advance(64)
+    bar.advance(n % 64)
+    lam = np.linalg.eigvalsh(Bs)
+    phis, dirs = phi_unit(Ds)
+    lam_min_v, lam_max_v = lam[:, 0], lam[:, -1]
+    best: dict[str, tuple[float, np.ndarray, np.ndarray, np.ndarray | None]] = {}
+    for key, vals, sign in (
+        ("lambda_min", lam_min_v, 1.0),
+        ("lambda_max", lam_max_v, -1.0),
+        ("phi", phis, -1.0),
+        ("sigma", sig, 1.0),
+    ):
+        p = int(np.argmin(sign * vals))
+        best[key] = (float(vals[p]), pts[p].copy(), Q[p].copy(), dirs[p].copy() if key == "phi" else None)
+        if refine:
+            for p0 in np.argsort(sign * vals)[:_REFINE_STARTS]:
+                cand = _refine(ev, key, pts[p0], Q[p0], lo, hi)
+                if cand is not None and sign * cand[0] < sign * best[key][0]:
+                    best[key] = cand
+                bar.advance(1)
 
     lm, lM, ph, sg = best["lambda_min"], best["lambda_max"], best["phi"], best["sigma"]
-    e_max = workspace.e_max
+    e_max = ev.ws.e_max
 
     def ext(b: tuple[float, np.ndarray, np.ndarray, np.ndarray | None], scale: float = 1.0) -> Extremum:
         d = None if b[3] is None else tuple(float(c) for c in b[3])
@@ -408,29 +562,20 @@ def compute_bounds(
             x=tuple(float(c) for c in b[1]),  # type: ignore[arg-type]
             q=tuple(float(c) for c in b[2]),  # type: ignore[arg-type]
             direction=d,  # type: ignore[arg-type]
+            branch=ev.branch,
         )
 
-    return BoundsResult(
+    return BranchBounds(
+        name=ev.branch,
         lambda_min=lm[0] / sf,
         lambda_max=lM[0] * sf,
         phi=ph[0] * e_max * sf,
         sigma_min_J=sg[0],
-        kind=SAMPLED,
-        robot=robot.name,
-        workspace=workspace,
-        safety_factor=sf,
-        samples=n,
-        evaluations=ev.count,
-        refined=bool(refine),
-        notes=(
-            f"sampled estimate over {n} points of the box"
-            + (" with local refinement of each extreme" if refine else "")
-            + "; not a guaranteed bound (use safety_factor for margin)",
-        ),
         lambda_min_at=ext(lm),
         lambda_max_at=ext(lM),
         phi_at=ext(ph, e_max),
         sigma_min_J_at=ext(sg),
+        evaluations=ev.count,
     )
 
 
@@ -518,3 +663,42 @@ def plant_bounds_for(problem: Problem, *, show_progress: bool | None = None) -> 
     assert problem.robot is not None and problem.workspace is not None  # Problem validates this
     robot = load_robot(problem.robot)
     return compute_bounds(robot, problem.workspace, show_progress=show_progress)
+
+
+@functools.lru_cache(maxsize=16)
+def _worst_lambda_max_branch(spec: RobotSpec, workspace: Workspace) -> str:
+    """The branch of the worst λ_M of ``spec``'s arm over ``workspace`` (cached: bounds are
+    deterministic for a given robot and box, and a campaign asks once per run)."""
+    result = compute_bounds(load_robot(spec), workspace, show_progress=False)
+    assert result.lambda_max_at is not None and result.lambda_max_at.branch is not None
+    return result.lambda_max_at.branch
+
+
+def simulation_branch(problem: Problem, robot: Robot) -> str:
+    """The IK branch a simulation of ``problem`` on ``robot`` starts on.
+
+    A named ``workspace.branch`` is used as it is. For ``"worst"`` (the default) it is the
+    branch on which the problem's arm has its largest λ_M over the box (the worst case of
+    :func:`compute_bounds`; computed once per robot and box, then cached); a robot with one
+    branch (the point model) uses it.
+
+    Parameters
+    ----------
+    problem : Problem
+        Its ``workspace.branch`` and, for ``"worst"``, its ``robot`` and ``workspace``.
+    robot : Robot
+        The model the simulation runs on.
+
+    Returns
+    -------
+    str
+        One of ``robot.branch_names``.
+    """
+    names = getattr(robot, "branch_names", (SINGLE_BRANCH,))
+    ws = problem.workspace
+    branch = ws.branch if ws is not None else WORST_BRANCH
+    if branch != WORST_BRANCH:
+        return branch
+    if len(names) == 1 or ws is None or problem.robot is None:
+        return names[0]
+    return _worst_lambda_max_branch(problem.robot, ws)

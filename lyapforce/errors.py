@@ -12,6 +12,7 @@ __all__ = [
     "SpecError",
     "RobotModelError",
     "SingularWorkspaceError",
+    "UnreachableWorkspaceError",
     "SolverError",
     "InfeasibleError",
     "CertificateError",
@@ -47,6 +48,10 @@ class RobotModelError(LyapforceError, ValueError):
 
 class SingularWorkspaceError(RobotModelError):
     """The workspace reaches a (near-)singular configuration, where B(x) is unbounded."""
+
+
+class UnreachableWorkspaceError(SingularWorkspaceError):
+    """A point of the workspace box is out of reach on the requested IK branch."""
 
 
 class SolverError(LyapforceError, RuntimeError):

@@ -18,6 +18,33 @@ where ``J`` is the translational Jacobian of the operational point (3×3, world-
 Taking ``C_Q`` in Christoffel form makes ``Ḃ_Q − 2C_Q`` skew (4), and then, with
 ``C = J^{-T} C_Q J^{-1} − B J̇ J^{-1}``, ``Ḃ − 2C`` is skew too (5).
 
+Inverse-kinematics branches
+---------------------------
+A 3-joint arm whose first joint (the waist) turns about an axis ``a₁`` that is not
+horizontal and whose joints 2 and 3 (shoulder, elbow) turn about parallel axes ``a₂ ∥ a₃``
+perpendicular to it (UR5, Puma 560, the Panda reduced model) has up to four position-IK
+solutions, named ``<shoulder>_<elbow>``. With ``a₁`` oriented upwards (``a₁·z > 0``), ``p``
+the operational point, ``r`` the component of ``p − c₁`` perpendicular to the waist axis
+(``c₁`` a point on it) and ``o = ((p − c₁)·a₂) a₂`` the lateral offset from the waist axis
+to the *arm plane* (the plane through ``p`` normal to ``a₂``, in which ``p`` moves under
+joints 2–3):
+
+* shoulder **left** when ``a₁ · (r × o) > 0``, **right** when ``< 0``: seen from above,
+  looking from the waist axis towards the point, the arm plane lies to the left (right);
+* elbow **up** when the elbow axis lies above the line from the shoulder axis to ``p`` in
+  the arm plane: with ``s``, ``e`` the points where the joint-2 and joint-3 axes cross
+  that plane and ``d = p − s``, ``(e − s) · (a₁ − (a₁·d̂) d̂) > 0``; **down** when ``< 0``.
+
+Both tests use only the base frame, the joint axes and positions given by the forward
+kinematics, so a built-in and the same arm from its URDF name the same pose alike
+(:meth:`Robot.branch_of`). An arm without lateral offset (``o = 0``: the Panda reduced
+model) has no left and right; its shoulder is **front** when ``a₁ · (r × a₂) > 0`` and
+**back** otherwise, with ``a₂`` the joint-2 axis *as the model orients it* (a convention
+of the model, the same for its URDF): names ``front_up`` ... ``back_down``. A model whose
+joints do not have this structure, and the point model, have the one branch ``single``.
+Which branches reach a given box within the joint limits depends on the arm and the box;
+:func:`lyapforce.bounds.compute_bounds` bounds every one that does (``"worst"``).
+
 Models
 ------
 * :class:`PinocchioRobot` — any 3-DOF positioning arm in Pinocchio: a URDF with the
@@ -40,6 +67,7 @@ its Jacobian time variation (``∂J/∂q_k = J̇(q, e_k)``), both linear in the 
 
 from __future__ import annotations
 
+import itertools
 import math
 import sys
 from abc import ABC, abstractmethod
@@ -50,8 +78,17 @@ from pathlib import Path
 import numpy as np
 
 from . import tolerances as tol
-from .errors import RobotModelError
-from .spec import RobotSpec, Workspace
+from .errors import RobotModelError, SpecError
+from .spec import (
+    ARM_BRANCHES,
+    BRANCH_NAMES,
+    NO_OFFSET_BRANCHES,
+    SINGLE_BRANCH,
+    WORST_BRANCH,
+    RobotSpec,
+    Workspace,
+    validate_branch,
+)
 
 __all__ = [
     "OperationalState",
@@ -59,6 +96,10 @@ __all__ = [
     "PinocchioRobot",
     "PointRobot",
     "BRANCHES",
+    "ARM_BRANCHES",
+    "NO_OFFSET_BRANCHES",
+    "SINGLE_BRANCH",
+    "WORST_BRANCH",
     "GRAVITY",
     "SUGGESTED_WORKSPACES",
     "UR5_LOCK",
@@ -71,14 +112,14 @@ __all__ = [
     "example_robot_data_dir",
 ]
 
-#: Inverse-kinematics branches understood by :meth:`Robot.ik`. ``"any"`` takes the
-#: solution nearest to the guess (or to the model's reference configuration).
-BRANCHES = ("elbow_up", "elbow_down", "any")
+#: Every branch name a workspace (``--branch``) accepts: ``"worst"`` and the named branches
+#: of the module docstring. :attr:`Robot.branch_names` lists those a given model has.
+BRANCHES = BRANCH_NAMES
 
 #: Standard gravity, m/s², along −z of the base frame for every model.
 GRAVITY = 9.81
 
-#: A box (lower, upper corners, m) known to be reachable on the elbow-up branch and away
+#: A box (lower, upper corners, m) known to be reachable on an elbow-up branch and away
 #: from singularities, for built-ins whose base frame makes the default problem's box a
 #: poor fit. The Puma 560's base frame is DH frame 0 at its shoulder, and with its joint
 #: limits it cannot reach the default box's near corner (0.3, -0.1, 0.1) elbow up.
@@ -88,6 +129,17 @@ SUGGESTED_WORKSPACES: dict[str, tuple[tuple[float, float, float], tuple[float, f
 
 _IK_MAX_ITER = 60
 _IK_MAX_STEP = 0.5  # rad (or m) per Newton step
+# Structure test of the branch naming: axes parallel / perpendicular to within this (|sin|
+# or |cos| of the angle), a lateral shoulder offset counted when larger than this, m.
+_AXIS_ATOL = 1e-6
+_OFFSET_ATOL = 1e-6
+# A point closer than this (m²) to a branch boundary (shoulder or elbow test = 0) is on
+# no branch: the arm is at the shoulder or elbow singularity there.
+_BRANCH_ATOL = 1e-9
+
+
+def _lazy(make):  # noqa: ANN001, ANN202 - a thunk returning a list
+    yield from make()
 
 
 # --------------------------------------------------------------------------- state
@@ -169,6 +221,7 @@ class Robot(ABC):
         self.reference_q = np.asarray(reference_q, dtype=float).copy()
         self._seeds: dict[str, list[np.ndarray]] = {}
         self._grid: np.ndarray | None = None
+        self._branch_kind: str | None = None
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r}, frame={self.frame!r}, joints={self.joint_names})"
@@ -206,9 +259,86 @@ class Robot(ABC):
     def with_payload(self, mass_kg: float) -> Robot:
         """A copy carrying an extra point mass ``mass_kg`` at the operational point."""
 
-    def _elbow_height(self, q: np.ndarray) -> float:
-        """Signed height of the elbow above the shoulder–tool line (>0: elbow up), m."""
-        return 0.0
+    def _branch_geometry(self, q: np.ndarray) -> tuple[np.ndarray, ...] | None:
+        """``(a1, a2, a3, c1, s, e, p)`` at ``q`` for the branch tests (None: no such joints).
+
+        The three joint axes (unit, base frame), a point on the waist axis, points on the
+        shoulder and elbow axes, and the operational point (module docstring), m.
+        """
+        return None
+
+    @property
+    def branch_names(self) -> tuple[str, ...]:
+        """The IK branches this model has (module docstring), in a fixed order."""
+        if self._branch_kind is None:
+            self._branch_kind = self._classify_structure()
+        return {
+            "arm": ARM_BRANCHES,
+            "no_offset": NO_OFFSET_BRANCHES,
+        }.get(self._branch_kind, (SINGLE_BRANCH,))
+
+    def _classify_structure(self) -> str:
+        """``"arm"``, ``"no_offset"`` or ``"single"`` (module docstring), from the joint axes."""
+        if not np.all(self._revolute):
+            return "single"
+        geo = self._branch_geometry(self.reference_q)
+        if geo is None:
+            return "single"
+        a1, a2, a3, c1, _s, _e, p = geo
+        if (
+            abs(a1[2]) <= _AXIS_ATOL
+            or abs(float(a1 @ a2)) > _AXIS_ATOL
+            or np.linalg.norm(np.cross(a2, a3)) > _AXIS_ATOL
+        ):
+            return "single"
+        return "arm" if abs(float((p - c1) @ a2)) > _OFFSET_ATOL else "no_offset"
+
+    def branch_tests(self, q: np.ndarray) -> tuple[float, float]:
+        """The two signed branch tests at ``q`` (module docstring): ``(shoulder, elbow)``.
+
+        ``shoulder`` is ``a₁·(r × o)`` (m², > 0: left) for an arm with lateral offset, or
+        ``a₁·(r × a₂)`` (m, > 0: front) without; ``elbow`` is the height of the elbow axis
+        above the shoulder–point line in the arm plane (m, > 0: up). ``(nan, nan)`` for a
+        single-branch model.
+        """
+        if self.branch_names == (SINGLE_BRANCH,):
+            return math.nan, math.nan
+        a1, a2, _a3, c1, s, e, p = self._branch_geometry(_vec("q", q))  # type: ignore[misc]
+        a1 = a1 if a1[2] > 0 else -a1
+        r = p - c1
+        r = r - (r @ a1) * a1  # reach from the waist axis, perpendicular to it
+        if self._branch_kind == "arm":
+            o = ((p - c1) @ a2) * a2  # lateral offset from the waist axis to the arm plane
+            shoulder = float(a1 @ np.cross(r, o))
+        else:
+            shoulder = float(a1 @ np.cross(r, a2))
+        # elbow: project the shoulder and elbow axes' points into the arm plane (along a2)
+        sp = s - ((s - p) @ a2) * a2
+        ep = e - ((e - p) @ a2) * a2
+        d = p - sp
+        nd = float(np.linalg.norm(d))
+        if nd < _BRANCH_ATOL:
+            return shoulder, 0.0
+        d = d / nd
+        up = a1 - (a1 @ d) * d
+        nu = float(np.linalg.norm(up))
+        if nu < _BRANCH_ATOL:
+            return shoulder, 0.0
+        return shoulder, float((ep - sp) @ up) / nu
+
+    def branch_of(self, q: np.ndarray) -> str | None:
+        """The name of the IK branch configuration ``q`` lies on (module docstring).
+
+        None when ``q`` is on a branch boundary (a shoulder or elbow singularity).
+        """
+        names = self.branch_names
+        if names == (SINGLE_BRANCH,):
+            return SINGLE_BRANCH
+        shoulder, elbow = self.branch_tests(q)
+        if abs(shoulder) < _BRANCH_ATOL or abs(elbow) < _BRANCH_ATOL:
+            return None
+        # names are ordered (+,+), (+,-), (-,+), (-,-): left/front first, up first
+        return names[(0 if shoulder > 0 else 2) + (0 if elbow > 0 else 1)]
 
     # ------------------------------------------------------------------ derivatives
     def joint_derivatives(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -298,17 +428,35 @@ class Robot(ABC):
         return J, Jinv, B, dB, dJx
 
     # ------------------------------------------------------------------ inverse kinematics
-    def _check_branch_name(self, branch: str) -> None:
-        if branch not in BRANCHES:
+    def _check_branch_name(self, branch: str | None) -> None:
+        """Refuse a name that is not one of this model's branches (None: any branch)."""
+        if branch is None:
+            return
+        try:
+            validate_branch("branch", branch)
+        except SpecError as exc:  # re-raised as the robot's error, same text
+            raise RobotModelError(str(exc)) from None
+        if branch == WORST_BRANCH:
             raise RobotModelError(
-                f"unknown inverse-kinematics branch {branch!r}; choose one of {', '.join(BRANCHES)}."
+                f"branch {WORST_BRANCH!r} is not one pose: the inverse kinematics needs one of "
+                f"{self.name}'s branches ({', '.join(self.branch_names)}); bounds take "
+                f"{WORST_BRANCH!r} and report which branch each extreme comes from."
+            )
+        if branch not in self.branch_names:
+            why = {
+                "no_offset": "its shoulder has no lateral offset, so it has no left and right",
+                "single": "its inverse kinematics has one solution branch",
+            }.get(str(self._branch_kind), "")
+            raise RobotModelError(
+                f"{self.name} has no inverse-kinematics branch {branch!r}"
+                + (f" ({why})" if why else "")
+                + f"; its branches are {', '.join(self.branch_names)}."
             )
 
-    def _branch_ok(self, q: np.ndarray, branch: str) -> bool:
-        if branch == "any":
+    def _branch_ok(self, q: np.ndarray, branch: str | None) -> bool:
+        if branch is None or branch == SINGLE_BRANCH:
             return True
-        h = self._elbow_height(q)
-        return h > 0.0 if branch == "elbow_up" else h < 0.0
+        return self.branch_of(q) == branch
 
     def _wrap(self, q: np.ndarray) -> np.ndarray | None:
         """Shift revolute angles by multiples of 2π into the limits; None if impossible."""
@@ -353,29 +501,54 @@ class Robot(ABC):
             q, err, nerr, J = qn, en, nn, Jn
         return q if nerr <= tol.IK_POSITION_ATOL else None
 
-    def branch_seeds(self, branch: str) -> list[np.ndarray]:
-        """Starting configurations of the IK for ``branch``.
+    def branch_seeds(self, branch: str | None) -> list[np.ndarray]:
+        """Starting configurations of the IK for ``branch`` (None: every seed).
 
         The model's own seeds for the branch come first, then its reference configuration,
-        then a coarse 3×3×3 grid over the joint ranges (so that a URDF model without
-        hand-set seeds still finds each branch).
+        then a grid over the joint ranges (six angles a turn for a joint that turns fully,
+        five across a limited range), so that a URDF model without hand-set seeds finds
+        every branch.
         """
-        seeds = [s.copy() for s in self._seeds.get(branch, [])] + [self.reference_q.copy()]
+        own = self._seeds.get(branch, []) if branch is not None else [
+            q for v in self._seeds.values() for q in v
+        ]
+        seeds = [s.copy() for s in own] + [self.reference_q.copy()]
         if self._grid is None:
             axes = []
-            for lo, hi in zip(self.q_lower, self.q_upper, strict=True):
-                if math.isfinite(lo) and math.isfinite(hi):
-                    axes.append(lo + (hi - lo) * np.array([0.25, 0.5, 0.75]))
+            for lo, hi, rev in zip(self.q_lower, self.q_upper, self._revolute, strict=True):
+                if rev and (not (math.isfinite(lo) and math.isfinite(hi)) or hi - lo >= 2 * math.pi - 1e-9):
+                    axes.append(np.linspace(-math.pi, math.pi, 6, endpoint=False) + math.pi / 6)
+                elif math.isfinite(lo) and math.isfinite(hi):
+                    axes.append(lo + (hi - lo) * np.array([0.1, 0.3, 0.5, 0.7, 0.9]))
                 else:
-                    axes.append(np.array([-2.0, 0.0, 2.0]))
+                    axes.append(np.array([-1.0, 0.0, 1.0]))
             self._grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
         return seeds + list(self._grid)
+
+    def ik_solutions(self, x: Sequence[float] | np.ndarray) -> dict[str, np.ndarray]:
+        """Every IK solution at ``x`` the seeds find, one per branch: ``{branch: q}``.
+
+        Solutions on a branch boundary (a singular configuration) are left out.
+        """
+        x = _vec("x", x)
+        out: dict[str, np.ndarray] = {}
+        for s in self.branch_seeds(None):
+            q = self._newton(x, s)
+            q = None if q is None else self._wrap(q)
+            if q is None:
+                continue
+            name = self.branch_of(q)
+            if name is not None and name not in out:
+                out[name] = q
+                if len(out) == len(self.branch_names):
+                    break
+        return {b: out[b] for b in self.branch_names if b in out}
 
     def ik(
         self,
         x: Sequence[float] | np.ndarray,
         *,
-        branch: str = "elbow_up",
+        branch: str | None = None,
         q_guess: np.ndarray | None = None,
     ) -> np.ndarray:
         """Joint configuration placing the operational point at ``x`` on ``branch``.
@@ -384,12 +557,14 @@ class Robot(ABC):
         ----------
         x : (3,) array
             Target position in the base frame, m.
-        branch : str
-            ``"elbow_up"``, ``"elbow_down"`` (the elbow above / below the line from the
-            shoulder to the operational point) or ``"any"``.
+        branch : str, optional
+            One of :attr:`branch_names` (``"left_up"``, ``"left_down"``, ``"right_up"``,
+            ``"right_down"`` for an arm with a lateral shoulder offset; geometric definition
+            in the module docstring). None: the first solution found from ``q_guess`` (or
+            the seeds), on whichever branch.
         q_guess : (3,) array, optional
             Start of the Newton iterations (e.g. the solution at a nearby point); the
-            branch's reference seeds are tried after it.
+            branch's seeds are tried after it.
 
         Returns
         -------
@@ -403,9 +578,10 @@ class Robot(ABC):
         """
         x = _vec("x", x)
         self._check_branch_name(branch)
-        seeds = [] if q_guess is None else [_vec("q_guess", q_guess)]
-        seeds += self.branch_seeds(branch)
-        for s in seeds:
+        first = [] if q_guess is None else [_vec("q_guess", q_guess)]
+        # The guess alone settles almost every call of a continuation: build the seed list
+        # only when it fails.
+        for s in itertools.chain(first, _lazy(lambda: self.branch_seeds(branch))):
             q = self._newton(x, s)
             if q is None:
                 continue
@@ -413,9 +589,10 @@ class Robot(ABC):
             if q is not None and self._branch_ok(q, branch):
                 return q
         raise RobotModelError(
-            f"{self.name}: position x = {np.round(x, 6).tolist()} m is unreachable on the "
-            f"{branch!r} branch within the joint limits; move the point (or the workspace box) "
-            "closer to the robot, or try another branch."
+            f"{self.name}: position x = {np.round(x, 6).tolist()} m is unreachable "
+            + ("" if branch is None else f"on the {branch!r} branch ")
+            + "within the joint limits; move the point (or the workspace box) closer to the "
+            "robot" + ("." if branch is None else ", or try another branch.")
         )
 
 
@@ -438,7 +615,7 @@ class PinocchioRobot(Robot):
     name : str
         Model name.
     seeds : dict, optional
-        IK seeds per branch, e.g. ``{"elbow_up": [q0]}``.
+        IK seeds per branch, e.g. ``{"left_up": [q0]}`` (they only speed the search up).
     reference_q : (3,) array, optional
         A configuration inside the workspace of interest (default: zero where the limits
         allow it, else mid-range).
@@ -551,24 +728,17 @@ class PinocchioRobot(Robot):
     def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
         return np.array(self._pin.aba(self.model, self.data, q, qd, tau))
 
-    def _elbow_height(self, q: np.ndarray) -> float:
+    def _branch_geometry(self, q: np.ndarray) -> tuple[np.ndarray, ...] | None:
         pin = self._pin
-        pin.forwardKinematics(self.model, self.data, q)
-        s = self.data.oMi[2].translation
-        el = self.data.oMi[3].translation
-        w = pin.updateFramePlacement(self.model, self.data, self.frame_id).translation
-        d = w - s
-        nd = float(np.linalg.norm(d))
-        if nd < 1e-9:
-            return 0.0
-        d = d / nd
-        r = el - s
-        up = np.array([0.0, 0.0, 1.0])
-        up = up - up.dot(d) * d
-        nu = float(np.linalg.norm(up))
-        if nu < 1e-9:
-            return 0.0
-        return float((r - r.dot(d) * d).dot(up / nu))
+        pin.computeJointJacobians(self.model, self.data, q)  # also runs the kinematics
+        # Column k of the world-frame joint Jacobian is joint k's twist; its angular part is
+        # the axis (unit for a revolute joint), and the joint origin lies on the axis.
+        axes = [np.array(self.data.J[3:, k]) for k in range(3)]
+        if any(abs(float(np.linalg.norm(a)) - 1.0) > _AXIS_ATOL for a in axes):
+            return None
+        origins = [self.data.oMi[k + 1].translation.copy() for k in range(3)]
+        p = pin.updateFramePlacement(self.model, self.data, self.frame_id).translation.copy()
+        return axes[0], axes[1], axes[2], origins[0], origins[1], origins[2], p
 
     def with_payload(self, mass_kg: float) -> PinocchioRobot:
         """A copy with a point mass ``mass_kg`` (kg) at the operational point.
@@ -690,10 +860,11 @@ def load_urdf(
 
     Notes
     -----
-    The IK branches of :meth:`Robot.ik` are geometric: "elbow up" means the origin of the
-    third remaining joint (the elbow) lies above the line from the origin of the second
-    (the shoulder) to the operational point. This fits arms whose first joint turns about
-    the vertical; for others use ``branch="any"``.
+    The IK branches of :meth:`Robot.ik` are geometric (module docstring): from the joint
+    axes and origins of the reduced model in the base frame, the same tests as for the
+    built-ins, so ``load_urdf(ur5_robot.urdf, "tool0", UR5_LOCK)`` and :func:`ur5` name
+    every pose alike. A model whose remaining joints are not a waist and two parallel
+    joints has the one branch ``"single"``.
     """
     p = Path(path)
     nm = name or p.stem
@@ -724,7 +895,8 @@ def ur5(frame: str = "tool0", lock_values: Sequence[float] = (0.0, 0.0, 0.0)) ->
     Active joints: ``shoulder_pan_joint``, ``shoulder_lift_joint``, ``elbow_joint``.
     Locked: ``wrist_1_joint``, ``wrist_2_joint``, ``wrist_3_joint`` at ``lock_values``
     (default 0 rad). Operational point: origin of frame ``tool0``.
-    Elbow up: shoulder lift negative (upper arm raised), elbow positive.
+    All four branches exist; in front of the base (x > 0, joint 1 near 0) the shoulder is
+    on the left, and ``right_*`` turn the base half a turn.
 
     Parameters
     ----------
@@ -737,8 +909,10 @@ def ur5(frame: str = "tool0", lock_values: Sequence[float] = (0.0, 0.0, 0.0)) ->
     model = _build_urdf_model(path)
     reduced = _reduce(model, UR5_LOCK, lock_values, name="ur5")
     seeds = {
-        "elbow_up": [np.array([-0.45, -1.2, 1.9]), np.array([0.0, -1.0, 1.2])],
-        "elbow_down": [np.array([-0.45, -0.3, -1.9]), np.array([0.0, -1.6, -1.2])],
+        "left_up": [np.array([-0.5, -1.24, 2.02])],
+        "left_down": [np.array([-0.5, 0.9, -2.49])],
+        "right_up": [np.array([-2.64, -1.9, -2.49])],
+        "right_down": [np.array([-2.64, 2.24, 2.02])],
     }
     return PinocchioRobot(
         reduced,
@@ -758,8 +932,10 @@ def panda(frame: str = "panda_hand_tcp") -> PinocchioRobot:
     ``panda_joint4`` (elbow). Locked (rad): ``panda_joint3 = 0``, ``panda_joint5 = 0``,
     ``panda_joint6 = π/2``, ``panda_joint7 = π/4`` (the wrist of Franka's "ready" pose) and
     both fingers at 0 m (closed). Operational point: origin of ``panda_hand_tcp`` (between
-    the fingertips). ``panda_joint4`` is limited to [−3.07, −0.07] rad, so the elbow only
-    bends one way: only the ``elbow_up`` branch exists.
+    the fingertips). The arm plane passes through the waist axis (no lateral offset), so
+    its branches are named ``front``/``back`` × ``up``/``down`` (module docstring); with
+    ``panda_joint4`` limited to [−3.07, −0.07] rad and ``panda_joint1`` to ±2.90 rad, in
+    front of the base only ``front_up`` is reachable.
 
     Parameters
     ----------
@@ -769,7 +945,7 @@ def panda(frame: str = "panda_hand_tcp") -> PinocchioRobot:
     path = example_robot_data_dir() / "panda_description" / "urdf" / "panda.urdf"
     model = _build_urdf_model(path)
     reduced = _reduce(model, tuple(PANDA_LOCK), tuple(PANDA_LOCK.values()), name="panda")
-    seeds = {"elbow_up": [np.array([0.0, 0.3, -2.4]), np.array([0.0, 0.0, -1.8])]}
+    seeds = {"front_up": [np.array([0.0, 0.3, -2.4]), np.array([0.0, 0.0, -1.8])]}
     return PinocchioRobot(
         reduced,
         frame,
@@ -879,8 +1055,8 @@ def puma560(frame: str = "wrist_center", *, armature: bool = True) -> PinocchioR
     full = _puma560_full_model(armature=armature)
     reduced = _reduce(full, ("joint4", "joint5", "joint6"), (0.0, 0.0, 0.0), name="puma560")
     seeds = {
-        "elbow_up": [np.array([0.4, 1.4, -3.6]), np.array([0.0, 0.8, -2.6])],
-        "elbow_down": [np.array([0.4, -0.6, 0.6]), np.array([0.0, -0.2, 0.2])],
+        "right_up": [np.array([0.4, 1.4, -3.6]), np.array([0.0, 0.8, -2.6])],
+        "right_down": [np.array([0.4, -0.6, 0.6]), np.array([0.0, -0.2, 0.2])],
     }
     return PinocchioRobot(
         reduced,
@@ -993,20 +1169,14 @@ class PointRobot(Robot):
             dM[k] = np.diag(G[:, k])
         return np.zeros((3, 3, 3)), dM
 
-    def _elbow_height(self, q: np.ndarray) -> float:
-        return 1.0  # a Cartesian mechanism has a single branch: accept every branch name
-
-    def _branch_ok(self, q: np.ndarray, branch: str) -> bool:
-        return True
-
     def ik(
         self,
         x: Sequence[float] | np.ndarray,
         *,
-        branch: str = "elbow_up",
+        branch: str | None = None,
         q_guess: np.ndarray | None = None,
     ) -> np.ndarray:
-        """``q = x`` (every branch name is accepted: the mechanism has one solution)."""
+        """``q = x``: the mechanism has the one branch ``"single"`` (None also accepted)."""
         self._check_branch_name(branch)
         return _vec("x", x).copy()
 

@@ -774,7 +774,9 @@ def simulate(
     n, x0, k = env.n, env.x0, float(env.stiffness)
     f_dn = float(problem.task.force)
     f_d = f_dn * n
-    branch = problem.workspace.branch if problem.workspace is not None else "elbow_up"
+    from .bounds import simulation_branch  # "worst": the branch of the largest λ_M
+
+    branch = simulation_branch(problem, robot)
     setup = _initial_conditions(
         robot, problem, scenario, gains, k=k, n=n, x0=x0, f_dn=f_dn,
         tangential_offset=float(tangential_offset), setpoint_step=float(setpoint_step),

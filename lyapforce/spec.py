@@ -361,6 +361,45 @@ class RobotSpec:
         _set(self, "payload", _nonnegative("robot.payload", self.payload))
 
 
+#: ``workspace.branch`` meaning "bound every reachable IK branch and keep the worst case".
+WORST_BRANCH = "worst"
+#: Shoulder × elbow branches of an arm whose shoulder has a lateral offset (UR5, Puma 560);
+#: the geometric definition is in :mod:`lyapforce.robots` ("Inverse-kinematics branches").
+ARM_BRANCHES = ("left_up", "left_down", "right_up", "right_down")
+#: The same for an arm without lateral offset (Panda reduced model): front/back is the side
+#: of the waist axis the arm plane faces, by the orientation of the model's joint-2 axis.
+NO_OFFSET_BRANCHES = ("front_up", "front_down", "back_up", "back_down")
+#: The one branch of a model whose IK has a single solution (the point model) or whose
+#: first three joints are not a waist and two parallel joints.
+SINGLE_BRANCH = "single"
+#: Every value ``workspace.branch`` (and ``--branch``) accepts.
+BRANCH_NAMES = (WORST_BRANCH, *ARM_BRANCHES, *NO_OFFSET_BRANCHES, SINGLE_BRANCH)
+_LEGACY_BRANCHES = ("elbow_up", "elbow_down", "any")
+
+
+def validate_branch(field_name: str, branch: Any) -> str:
+    """``branch`` if it is one of :data:`BRANCH_NAMES`; else a SpecError naming them.
+
+    The names of lyapforce < 0.2 (``elbow_up``, ``elbow_down``, ``any``) are refused: they
+    did not fix the shoulder, so one name could mean two poses with different bounds.
+    """
+    b = str(branch)
+    if b in _LEGACY_BRANCHES:
+        raise SpecError(
+            field_name,
+            f"{b!r} no longer names one pose: it did not say which shoulder (left or right) the "
+            f"arm works with. Use {WORST_BRANCH} (the default: every reachable branch, worst case) "
+            f"or a full branch: {', '.join(ARM_BRANCHES)} (shoulder_elbow).",
+        )
+    if b not in BRANCH_NAMES:
+        raise SpecError(
+            field_name,
+            f"unknown inverse-kinematics branch {b!r}; choose {WORST_BRANCH} or one of "
+            f"{', '.join(BRANCH_NAMES[1:])}.",
+        )
+    return b
+
+
 @dataclass(frozen=True)
 class Workspace:
     """A box in the robot's base frame and an error radius, over which bounds are taken.
@@ -372,13 +411,16 @@ class Workspace:
     e_max : float
         Radius of the error ball ``||e|| <= e_max`` in (28), m. > 0.
     branch : str
-        Inverse-kinematics branch, e.g. ``"elbow_up"``.
+        Inverse-kinematics branch (:data:`BRANCH_NAMES`): ``"worst"`` (default) bounds every
+        branch that reaches the whole box and keeps the worst case; ``"left_up"``,
+        ``"left_down"``, ``"right_up"``, ``"right_down"`` name one shoulder × elbow branch
+        (defined in :mod:`lyapforce.robots`).
     """
 
     lower: Vec3 = (0.3, -0.15, 0.05)
     upper: Vec3 = (0.5, 0.15, 0.25)
     e_max: float = 0.05
-    branch: str = "elbow_up"
+    branch: str = WORST_BRANCH
 
     def __post_init__(self) -> None:
         lo = _vec3("workspace.lower", self.lower)
@@ -392,7 +434,7 @@ class Workspace:
         _set(self, "lower", lo)
         _set(self, "upper", hi)
         _set(self, "e_max", _positive("workspace.e_max", self.e_max, unit="m"))
-        _set(self, "branch", str(self.branch))
+        _set(self, "branch", validate_branch("workspace.branch", self.branch))
 
 
 @dataclass(frozen=True)

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
+from branch_check import geometric_branch
 
 from lyapforce import tolerances as tol
 from lyapforce.bounds import (
@@ -16,9 +18,10 @@ from lyapforce.bounds import (
     compute_bounds,
     phi_unit,
     plant_bounds_for,
+    simulation_branch,
 )
-from lyapforce.errors import SingularWorkspaceError, SpecError
-from lyapforce.robots import PointRobot, ur5
+from lyapforce.errors import SingularWorkspaceError, SpecError, UnreachableWorkspaceError
+from lyapforce.robots import ARM_BRANCHES, PointRobot, ur5
 from lyapforce.spec import PlantBounds, Problem, RobotSpec, Workspace, default_problem, to_dict
 
 # The numeric search must recover the point model's exact bounds to this relative error.
@@ -110,18 +113,46 @@ def test_safety_factor_scales_bounds() -> None:
 def test_ur5_default_workspace(ur5_default: BoundsResult) -> None:
     r = ur5_default
     assert r.kind == SAMPLED and r.robot == "ur5"
+    assert r.workspace.branch == "worst"
     assert 0 < r.lambda_min < r.lambda_max and r.phi > 0
     assert r.sigma_min_J >= tol.SIGMA_MIN_J_THRESHOLD
     robot = ur5()
-    # each reported extreme is reproduced at its reported configuration
-    for ext, which in ((r.lambda_min_at, 0), (r.lambda_max_at, -1)):
-        q = np.array(ext.q)
-        np.testing.assert_allclose(robot.fk(q), ext.x, atol=1e-9)
-        assert np.linalg.eigvalsh(robot.operational(q).B)[which] == pytest.approx(ext.value, rel=1e-9)
-    q = np.array(r.phi_at.q)
-    D = robot.dB_dx(q)
-    M = np.einsum("i,ijk->jk", r.phi_at.direction, D)
-    assert r.workspace.e_max * np.abs(np.linalg.eigvalsh(M)).max() == pytest.approx(r.phi, rel=1e-9)
+    # each reported extreme (top level and per branch) is reproduced at its configuration,
+    # which lies on the branch it names by the independent geometric test
+    for b in (r, *r.branches):
+        for ext, which in ((b.lambda_min_at, 0), (b.lambda_max_at, -1)):
+            q = np.array(ext.q)
+            np.testing.assert_allclose(robot.fk(q), ext.x, atol=1e-9)
+            assert np.linalg.eigvalsh(robot.operational(q).B)[which] == pytest.approx(ext.value, rel=1e-9)
+        for ext in (b.lambda_min_at, b.lambda_max_at, b.phi_at, b.sigma_min_J_at):
+            assert geometric_branch(robot, ext.q) == ext.branch
+            assert b is r or ext.branch == b.name
+        q = np.array(b.phi_at.q)
+        M = np.einsum("i,ijk->jk", b.phi_at.direction, robot.dB_dx(q))
+        assert r.workspace.e_max * np.abs(np.linalg.eigvalsh(M)).max() == pytest.approx(b.phi, rel=1e-9)
+
+
+def test_worst_case_dominates_every_branch(ur5_default: BoundsResult) -> None:
+    """``worst`` = min λ_m, max λ_M and Φ, min σ_min(J) over the four UR5 branches, each
+    entry equal to a search on that branch alone; the top level names its branch."""
+    r = ur5_default
+    assert tuple(b.name for b in r.branches) == ARM_BRANCHES and r.unreachable_branches == ()
+    robot = ur5()
+    for b in r.branches:
+        one = compute_bounds(robot, replace(r.workspace, branch=b.name))
+        assert one.branches == (b,)
+        assert (one.lambda_min, one.lambda_max, one.phi, one.sigma_min_J) == (
+            b.lambda_min, b.lambda_max, b.phi, b.sigma_min_J)
+        assert r.lambda_min <= b.lambda_min and r.lambda_max >= b.lambda_max
+        assert r.phi >= b.phi and r.sigma_min_J <= b.sigma_min_J
+    by = {b.name: b for b in r.branches}
+    assert r.lambda_min == by[r.lambda_min_at.branch].lambda_min
+    assert r.lambda_max == by[r.lambda_max_at.branch].lambda_max
+    assert r.phi == by[r.phi_at.branch].phi
+    assert r.sigma_min_J == by[r.sigma_min_J_at.branch].sigma_min_J
+    # the branches really differ: a single-branch bound would miss the worst λ_M by > 5 %
+    assert min(b.lambda_max for b in r.branches) < 0.95 * r.lambda_max
+    assert "per branch" in r.summary() and "branch right_down" in r.summary()
 
 
 def test_ur5_estimate_dominates_fresh_samples(ur5_default: BoundsResult, rng: np.random.Generator) -> None:
@@ -129,14 +160,15 @@ def test_ur5_estimate_dominates_fresh_samples(ur5_default: BoundsResult, rng: np
     robot = ur5()
     ws = ur5_default.workspace
     lo, hi = np.array(ws.lower), np.array(ws.upper)
-    q = None
-    for x in lo + (hi - lo) * rng.random((40, 3)):
-        q = robot.ik(x, branch=ws.branch, q_guess=q)
-        lam = np.linalg.eigvalsh(robot.operational(q).B)
-        assert lam[0] >= ur5_default.lambda_min * (1 - 1e-2)
-        assert lam[-1] <= ur5_default.lambda_max * (1 + 1e-2)
-        phi = ws.e_max * phi_unit(robot.dB_dx(q))[0][0]
-        assert phi <= ur5_default.phi * (1 + 1e-2)
+    for b in ur5_default.branches:
+        q = None
+        for x in lo + (hi - lo) * rng.random((20, 3)):
+            q = robot.ik(x, branch=b.name, q_guess=q)
+            lam = np.linalg.eigvalsh(robot.operational(q).B)
+            assert lam[0] >= b.lambda_min * (1 - 1e-2)
+            assert lam[-1] <= b.lambda_max * (1 + 1e-2)
+            phi = ws.e_max * phi_unit(robot.dB_dx(q))[0][0]
+            assert phi <= b.phi * (1 + 1e-2)
 
 
 def test_reproducible_with_seed() -> None:
@@ -149,9 +181,14 @@ def test_reproducible_with_seed() -> None:
 def test_result_is_json_and_plant_bounds(ur5_default: BoundsResult) -> None:
     d = to_dict(ur5_default)
     text = json.dumps(d, allow_nan=False)
-    for key in ("lambda_min", "lambda_max", "phi", "sigma_min_J", "kind", "lambda_max_at", "phi_at"):
+    for key in ("lambda_min", "lambda_max", "phi", "sigma_min_J", "kind", "lambda_max_at", "phi_at", "branches"):
         assert key in d
     assert "q" in d["lambda_max_at"] and len(d["phi_at"]["direction"]) == 3
+    assert d["lambda_max_at"]["branch"] in ARM_BRANCHES
+    assert [b["name"] for b in d["branches"]] == list(ARM_BRANCHES)
+    for b in d["branches"]:
+        for key in ("lambda_min", "lambda_max", "phi", "sigma_min_J"):
+            assert b[f"{key}_at"]["branch"] == b["name"] and len(b[f"{key}_at"]["x"]) == 3
     assert json.loads(text)["kind"] == SAMPLED
     pb = ur5_default.to_plant_bounds()
     assert isinstance(pb, PlantBounds)
@@ -189,8 +226,47 @@ def test_singular_workspace_is_refused_naming_the_point() -> None:
 
 
 def test_unreachable_workspace_is_refused() -> None:
-    with pytest.raises(SingularWorkspaceError, match=r"not reachable by ur5.*elbow_up"):
+    with pytest.raises(UnreachableWorkspaceError, match=r"no inverse-kinematics branch of ur5 .*reaches"):
         compute_bounds(ur5(), Workspace((1.0, 0.0, 0.0), (1.1, 0.1, 0.1)), samples=8)
+    with pytest.raises(
+        UnreachableWorkspaceError, match=r"of the box \[1.0, 0.0, 0.0\] .. \[1.1, 0.1, 0.1\] m .*'right_up' branch"
+    ):
+        compute_bounds(ur5(), Workspace((1.0, 0.0, 0.0), (1.1, 0.1, 0.1), branch="right_up"), samples=8)
+
+
+def test_worst_leaves_out_branches_that_miss_part_of_the_box() -> None:
+    """The Puma 560's waist limit lets only one branch cover its suggested box; a branch
+    that reaches part of it is not bounded, and named alone it is refused."""
+    from lyapforce.robots import SUGGESTED_WORKSPACES, puma560
+
+    robot = puma560()
+    ws = Workspace(*SUGGESTED_WORKSPACES["puma560"])
+    res = compute_bounds(robot, ws, samples=16, refine=False)
+    assert [b.name for b in res.branches] == ["right_up"]
+    assert res.unreachable_branches == ("left_up", "left_down", "right_down")
+    assert res.lambda_max == res.branches[0].lambda_max
+    assert "left out" in res.summary()
+    assert robot.ik(ws.upper, branch="right_down") is not None  # reachable at part of the box
+    with pytest.raises(UnreachableWorkspaceError, match="'right_down' branch"):
+        compute_bounds(robot, replace(ws, branch="right_down"), samples=16, refine=False)
+
+
+def test_named_branch_the_robot_lacks_is_refused() -> None:
+    from lyapforce.errors import RobotModelError
+
+    with pytest.raises(RobotModelError, match="the point model|point has no inverse-kinematics branch 'left_up'"):
+        compute_bounds(PointRobot(), replace(BOXES["default"], branch="left_up"), samples=4)
+    res = compute_bounds(PointRobot(), replace(BOXES["default"], branch="single"), samples=4)
+    assert [b.name for b in res.branches] == ["single"] and res.lambda_max_at.branch == "single"
+
+
+def test_simulation_branch_is_the_worst_lambda_max_branch(ur5_default: BoundsResult) -> None:
+    p = default_problem()
+    assert p.workspace.branch == "worst"
+    assert simulation_branch(p, ur5()) == ur5_default.lambda_max_at.branch
+    named = replace(p, workspace=replace(p.workspace, branch="left_down"))
+    assert simulation_branch(named, ur5()) == "left_down"
+    assert simulation_branch(p, PointRobot()) == "single"
 
 
 @pytest.mark.parametrize(
@@ -224,12 +300,12 @@ def test_default_problem_bounds_come_from_the_ur5() -> None:
     assert pb.lambda_min is not None and 0 < pb.lambda_min < pb.lambda_max and pb.phi > 0
 
 
-def test_large_box_stays_on_the_elbow_up_branch() -> None:
+def test_large_box_stays_on_the_named_branch() -> None:
     robot = ur5()
-    res = compute_bounds(robot, Workspace((0.3, -0.4, -0.2), (0.6, 0.4, 0.3)), samples=128)
+    res = compute_bounds(robot, Workspace((0.3, -0.4, -0.2), (0.6, 0.4, 0.3), branch="left_up"), samples=128)
     for ext in (res.lambda_min_at, res.lambda_max_at, res.phi_at, res.sigma_min_J_at):
         q = np.array(ext.q)
-        assert robot._elbow_height(q) > 0
+        assert ext.branch == "left_up" == geometric_branch(robot, q)
         np.testing.assert_allclose(robot.fk(q), ext.x, atol=1e-9)
 
 

@@ -4,13 +4,21 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
+from branch_check import geometric_branch
 from typer.testing import CliRunner
 
 from lyapforce.cli import app
 from lyapforce.cli.bounds import parse_workspace
 from lyapforce.errors import SpecError
-from lyapforce.robots import SUGGESTED_WORKSPACES, PointRobot, example_robot_data_dir
+from lyapforce.robots import (
+    ARM_BRANCHES,
+    SUGGESTED_WORKSPACES,
+    PointRobot,
+    example_robot_data_dir,
+    ur5,
+)
 from lyapforce.spec import Workspace
 
 runner = CliRunner()
@@ -61,14 +69,74 @@ def test_text_output_and_defaults() -> None:
     assert "[0.3, -0.1, 0.1] .. [0.5, 0.1, 0.2]" in out  # the default problem's box
 
 
-def test_urdf_with_lock_matches_builtin() -> None:
+# The two routes build the same Pinocchio model; their IK solutions agree to ~1e-11 rad, so
+# every bound agrees to this relative tolerance (the refinement amplifies nothing beyond it).
+ROUTES_RTOL = 1e-9
+EXTREMES = ("lambda_min", "lambda_max", "phi", "sigma_min_J")
+
+
+@pytest.fixture(scope="module")
+def ur5_both_routes() -> tuple[dict, dict]:
+    """``bounds --json`` of the UR5 built-in and of its URDF, default branch (worst)."""
     lock = "wrist_1_joint,wrist_2_joint,wrist_3_joint"
     code, out, err = _run("--urdf", UR5_URDF, "--frame", "tool0", "--lock", lock, "--samples", "32", "--json")
     assert code == 0, err
-    code2, out2, _ = _run("--robot", "ur5", "--samples", "32", "--json")
-    a, b = json.loads(out), json.loads(out2)
-    assert a["lambda_max"] == pytest.approx(b["lambda_max"], rel=1e-9)
-    assert a["phi"] == pytest.approx(b["phi"], rel=1e-9)
+    code2, out2, err2 = _run("--robot", "ur5", "--samples", "32", "--json")
+    assert code2 == 0, err2
+    return json.loads(out2), json.loads(out)
+
+
+def test_urdf_with_lock_matches_builtin_on_every_branch(ur5_both_routes: tuple[dict, dict]) -> None:
+    """Each of the four UR5 branches gives the same numbers by both routes (the issue: the
+    old elbow_down landed on different shoulders, λ_M 18.92 against 24.69 kg)."""
+    builtin, urdf = ur5_both_routes
+    assert [b["name"] for b in builtin["branches"]] == [b["name"] for b in urdf["branches"]] == list(ARM_BRANCHES)
+    for a, b in zip(builtin["branches"], urdf["branches"], strict=True):
+        for key in EXTREMES:
+            assert a[key] == pytest.approx(b[key], rel=ROUTES_RTOL), (a["name"], key)
+            assert a[f"{key}_at"]["branch"] == b[f"{key}_at"]["branch"] == a["name"]
+            # (not x: two points of the box may tie to 1e-9, e.g. λ_m on both faces y = ±0.1)
+    for key in EXTREMES:
+        assert builtin[key] == pytest.approx(urdf[key], rel=ROUTES_RTOL)
+        assert builtin[f"{key}_at"]["branch"] == urdf[f"{key}_at"]["branch"]
+
+
+def test_json_branches_and_worst_case(ur5_both_routes: tuple[dict, dict]) -> None:
+    """The top level is the worst case over ``branches`` and names where it comes from; the
+    branch of every extreme is recomputed from its q by the independent geometric test."""
+    d = ur5_both_routes[0]
+    assert d["workspace"]["branch"] == "worst"
+    br = d["branches"]
+    assert d["lambda_min"] == min(b["lambda_min"] for b in br)
+    assert d["lambda_max"] == max(b["lambda_max"] for b in br)
+    assert d["phi"] == max(b["phi"] for b in br)
+    assert d["sigma_min_J"] == min(b["sigma_min_J"] for b in br)
+    by = {b["name"]: b for b in br}
+    robot = ur5()
+    for key in EXTREMES:
+        assert d[key] == by[d[f"{key}_at"]["branch"]][key]
+        for entry in (d, *br):
+            at = entry[f"{key}_at"]
+            assert geometric_branch(robot, at["q"]) == at["branch"]
+            assert robot.fk(np.asarray(at["q"])) == pytest.approx(at["x"], abs=1e-9)
+
+
+def test_named_branch_and_text_output() -> None:
+    code, out, err = _run("--robot", "ur5", "--branch", "right_down", "--samples", "16", "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert [b["name"] for b in d["branches"]] == ["right_down"] and d["lambda_max_at"]["branch"] == "right_down"
+    code, out, _ = _run("--robot", "ur5", "--samples", "8", "--no-refine", "--quiet")
+    assert code == 0
+    assert "per branch" in out and all(name in out for name in ARM_BRANCHES)
+    assert "branch worst" in out
+
+
+def test_help_states_the_branch_definition() -> None:
+    res = runner.invoke(app, ["bounds", "--help"], env={"COLUMNS": "200"})
+    text = " ".join(res.stdout.split())
+    for phrase in ("worst", "left_up", "right_down", "Shoulder left", "elbow up", "--urdf"):
+        assert phrase in text, phrase
 
 
 def test_safety_factor_flag() -> None:
@@ -93,8 +161,13 @@ def test_safety_factor_flag() -> None:
         (["--urdf", UR5_URDF], "needs --frame"),
         (["--robot", "ur5", "--urdf", UR5_URDF], "either --robot or --urdf"),
         (["--robot", "point", "--safety-factor", "0.5"], "safety_factor"),
-        (["--robot", "ur5", "--branch", "sideways"], "unknown branch"),
-        (["--robot", "ur5", "--workspace", "1.0:1.1,0:0.1,0:0.1"], "not reachable by ur5"),
+        (["--robot", "ur5", "--branch", "sideways"], "unknown inverse-kinematics branch 'sideways'"),
+        (["--robot", "ur5", "--branch", "elbow_down"], "'elbow_down' no longer names one pose.*left_up"),
+        (["--robot", "ur5", "--branch", "any"], "'any' no longer names one pose.*worst"),
+        (["--robot", "panda", "--branch", "left_up"], "panda has no inverse-kinematics branch 'left_up'"),
+        (["--robot", "ur5", "--workspace", "1.0:1.1,0:0.1,0:0.1"], "no inverse-kinematics branch of ur5"),
+        (["--robot", "ur5", "--branch", "right_up", "--samples", "8", "--workspace", "1.0:1.1,0:0.1,0:0.1"],
+         r"box \[1.0, 0.0, 0.0\] .. \[1.1, 0.1, 0.1\] m is not reachable by ur5 on the 'right_up' branch"),
         (["--robot", "puma560", "--samples", "8", "--workspace", "0.3:0.5,-0.1:0.1,0.1:0.2"],
          r"reachable box is --workspace 0\.35:0\.55"),
     ],
@@ -111,7 +184,11 @@ def test_safety_factor_flag() -> None:
         "robot-and-urdf",
         "safety-below-one",
         "bad-branch",
+        "legacy-elbow-down",
+        "legacy-any",
+        "panda-no-left",
         "unreachable",
+        "unreachable-named-branch",
         "puma-default-box-hint",
     ],
 )

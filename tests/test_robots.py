@@ -6,11 +6,15 @@ import math
 
 import numpy as np
 import pytest
+from branch_check import geometric_branch
 
 from lyapforce import tolerances as tol
 from lyapforce.errors import RobotModelError, SpecError
 from lyapforce.robots import (
+    ARM_BRANCHES,
     BRANCHES,
+    UR5_LOCK,
+    WORST_BRANCH,
     PointRobot,
     Robot,
     example_robot_data_dir,
@@ -64,7 +68,11 @@ def test_builtin_loads_with_sane_numbers(robots: dict[str, Robot], name: str) ->
     np.testing.assert_allclose(st.B, st.B.T, atol=1e-12)
     # gravity pulls down: the force needed to hold the arm points up (+z)
     assert st.g[2] > 0
-    assert np.allclose(r.fk(r.ik(r.fk(q), branch="any", q_guess=q)), r.fk(q), atol=1e-9)
+    assert np.allclose(r.fk(r.ik(r.fk(q), q_guess=q)), r.fk(q), atol=1e-9)
+    # the reference pose lies on a branch of the model, and the IK finds it there again
+    b = r.branch_of(q)
+    assert b in r.branch_names
+    np.testing.assert_allclose(r.fk(r.ik(r.fk(q), branch=b)), r.fk(q), atol=1e-9)
     q2 = q + 0.1
     x2, J2 = r.kinematics(q2)
     np.testing.assert_array_equal(x2, r.fk(q2))
@@ -102,15 +110,16 @@ def test_urdf_matches_builtin_ur5() -> None:
 
 
 def test_urdf_without_seeds_finds_the_branch() -> None:
-    """A URDF model has no hand-set IK seeds: the generic seed grid still finds elbow up."""
+    """A URDF model has no hand-set IK seeds: the generic seed grid still finds the branch."""
     from lyapforce.robots import PANDA_LOCK
 
     path = example_robot_data_dir() / "panda_description" / "urdf" / "panda.urdf"
     r = load_urdf(path, "panda_hand_tcp", list(PANDA_LOCK), list(PANDA_LOCK.values()))
     b = panda()
     x = np.array([0.45, 0.05, 0.12])
-    q = r.ik(x, branch="elbow_up")
-    np.testing.assert_allclose(q, b.ik(x, branch="elbow_up"), atol=1e-9)
+    assert r.branch_names == b.branch_names == ("front_up", "front_down", "back_up", "back_down")
+    q = r.ik(x, branch="front_up")
+    np.testing.assert_allclose(q, b.ik(x, branch="front_up"), atol=1e-9)
     np.testing.assert_allclose(r.operational(q).B, b.operational(q).B, rtol=1e-12)
 
 
@@ -159,8 +168,8 @@ def test_dB_dx_matches_central_differences(robots: dict[str, Robot], name: str, 
             xp, xm = x.copy(), x.copy()
             xp[i] += H
             xm[i] -= H
-            qp = r.ik(xp, branch="any", q_guess=q)
-            qm = r.ik(xm, branch="any", q_guess=q)
+            qp = r.ik(xp, q_guess=q)
+            qm = r.ik(xm, q_guess=q)
             fd = (_B(r, qp) - _B(r, qm)) / (2 * H)
             assert np.abs(fd - D[i]).max() <= tol.FINITE_DIFFERENCE_RTOL * scale, (name, i)
 
@@ -268,25 +277,106 @@ def test_point_model_closed_form(rng: np.random.Generator) -> None:
 
 
 # --------------------------------------------------------------------------- inverse kinematics
+REACHABLE = {"ur5": ARM_BRANCHES, "puma560": ("right_up", "right_down")}
+
+
 @pytest.mark.parametrize("name", ["ur5", "puma560"], ids=["ur5", "puma560"])
-def test_ik_branches_are_distinct(robots: dict[str, Robot], name: str) -> None:
+def test_ik_branches_are_distinct_and_named_geometrically(robots: dict[str, Robot], name: str) -> None:
+    """Each named branch is one pose, and its name agrees with the independent test from q.
+
+    In front of the base the UR5 reaches all four branches; the Puma 560's waist limit
+    (±160°) leaves only the right shoulder there.
+    """
     r = robots[name]
     x = np.array([0.45, 0.0, 0.15])
-    up = r.ik(x, branch="elbow_up")
-    down = r.ik(x, branch="elbow_down")
-    assert np.linalg.norm(r.fk(up) - x) < 1e-9 and np.linalg.norm(r.fk(down) - x) < 1e-9
-    assert r._elbow_height(up) > 0 > r._elbow_height(down)
-    assert np.all(up >= r.q_lower) and np.all(up <= r.q_upper)
+    assert r.branch_names == ARM_BRANCHES
+    sols = r.ik_solutions(x)
+    assert tuple(sols) == REACHABLE[name]
+    for b, q in sols.items():
+        q2 = r.ik(x, branch=b)
+        assert np.linalg.norm(r.fk(q2) - x) < 1e-9
+        assert r.branch_of(q2) == b == geometric_branch(r, q2)
+        assert np.all(q2 >= r.q_lower) and np.all(q2 <= r.q_upper)
+        # one pose per branch: the two solutions place every joint alike (up to 2π)
+        np.testing.assert_allclose(np.angle(np.exp(1j * (q2 - q))), 0.0, atol=1e-7)
+    poses = np.array([r.fk(q) for q in sols.values()])
+    np.testing.assert_allclose(poses, np.broadcast_to(x, poses.shape), atol=1e-9)
+    angles = np.array(list(sols.values()))
+    assert len({tuple(np.round(np.angle(np.exp(1j * a)), 3)) for a in angles}) == len(sols)
+
+
+def test_branch_names_agree_between_builtin_and_urdf(rng: np.random.Generator) -> None:
+    """The UR5 built-in and its URDF classify random configurations alike (issue: they did not)."""
+    path = example_robot_data_dir() / "ur_description" / "urdf" / "ur5_robot.urdf"
+    u, b = load_urdf(path, "tool0", UR5_LOCK), ur5()
+    seen = set()
+    for _ in range(200):
+        q = rng.uniform(-math.pi, math.pi, 3)
+        if b.sigma_min(q) < 5 * tol.SIGMA_MIN_J_THRESHOLD:
+            continue
+        name = b.branch_of(q)
+        assert name == u.branch_of(q) == geometric_branch(b, q)
+        seen.add(name)
+    assert seen == set(ARM_BRANCHES)
+    x = np.array([0.4, 0.05, 0.12])
+    for name in ARM_BRANCHES:
+        np.testing.assert_allclose(
+            u.operational(u.ik(x, branch=name)).B, b.operational(b.ik(x, branch=name)).B, rtol=1e-9
+        )
+
+
+def test_branch_tests_change_sign_at_the_singularities(robots: dict[str, Robot]) -> None:
+    """The elbow test vanishes at the stretched arm and the shoulder test on the offset cylinder.
+
+    Both sides of each boundary are checked: the branch name flips across it.
+    """
+    r = robots["ur5"]
+    from scipy.optimize import brentq
+
+    # elbow: along q3 from a bent to the opposite bend the elbow test crosses 0 where σ_min → 0
+    q1, q2 = -0.3, -0.8
+    q3s = brentq(lambda t: r.branch_tests(np.array([q1, q2, t]))[1], -1.5, 1.5, xtol=1e-12)
+    assert r.sigma_min(np.array([q1, q2, q3s])) < 1e-6
+    below, above = r.branch_of(np.array([q1, q2, q3s - 1e-3])), r.branch_of(np.array([q1, q2, q3s + 1e-3]))
+    assert {below, above} == {"left_up", "left_down"} or {below, above} == {"right_up", "right_down"}
+    assert below.split("_")[0] == above.split("_")[0]
+    # shoulder: lifting the arm over the waist axis, the point crosses the cylinder |r| = |o|
+    # (zero horizontal reach in the arm plane), where the shoulder test vanishes and J is singular
+    q3 = 1.2
+    q2s = brentq(lambda t: r.branch_tests(np.array([q1, t, q3]))[0], -2.6, -1.0, xtol=1e-12)
+    assert r.sigma_min(np.array([q1, q2s, q3])) < 1e-6
+    p = r.fk(np.array([q1, q2s, q3]))
+    geo = r._branch_geometry(np.array([q1, q2s, q3]))
+    assert math.hypot(p[0], p[1]) == pytest.approx(abs(float((p - geo[3]) @ geo[1])), rel=1e-6)
+    sides = {r.branch_of(np.array([q1, q2s + h, q3])).split("_")[0] for h in (-1e-3, 1e-3)}
+    assert sides == {"left", "right"}
 
 
 def test_ik_unreachable_and_bad_branch(robots: dict[str, Robot]) -> None:
     with pytest.raises(RobotModelError, match="unreachable"):
         robots["ur5"].ik([3.0, 0.0, 0.0])
-    with pytest.raises(RobotModelError, match="elbow_down"):
-        robots["panda"].ik([0.4, 0.0, 0.15], branch="elbow_down")  # joint 4 bends one way only
-    with pytest.raises(RobotModelError, match="unknown inverse-kinematics branch"):
+    with pytest.raises(RobotModelError, match="front_down"):
+        robots["panda"].ik([0.4, 0.0, 0.15], branch="front_down")  # joint 4 bends one way only
+    with pytest.raises(RobotModelError, match="unknown inverse-kinematics branch 'sideways'"):
         robots["ur5"].ik([0.4, 0.0, 0.15], branch="sideways")
-    assert set(BRANCHES) == {"elbow_up", "elbow_down", "any"}
+    with pytest.raises(RobotModelError, match=r"panda has no inverse-kinematics branch 'left_up'.*front_up"):
+        robots["panda"].ik([0.4, 0.0, 0.15], branch="left_up")
+    with pytest.raises(RobotModelError, match="'worst' is not one pose"):
+        robots["ur5"].ik([0.4, 0.0, 0.15], branch=WORST_BRANCH)
+    assert set(BRANCHES) >= {WORST_BRANCH, *ARM_BRANCHES}
+    assert robots["point"].branch_names == ("single",)
+    np.testing.assert_array_equal(robots["point"].ik([0.1, 0.2, 0.3], branch="single"), [0.1, 0.2, 0.3])
+
+
+@pytest.mark.parametrize("old", ["elbow_up", "elbow_down", "any"], ids=["elbow_up", "elbow_down", "any"])
+def test_legacy_branch_names_are_refused_naming_the_new_ones(robots: dict[str, Robot], old: str) -> None:
+    """The old names did not fix the shoulder, so they cannot be mapped to one pose."""
+    with pytest.raises(RobotModelError, match=rf"'{old}' no longer names one pose.*left_up, left_down"):
+        robots["ur5"].ik([0.4, 0.0, 0.15], branch=old)
+    with pytest.raises(SpecError, match=r"workspace.branch: .*worst"):
+        from lyapforce.spec import Workspace
+
+        Workspace(branch=old)
 
 
 # --------------------------------------------------------------------------- errors

@@ -3,6 +3,11 @@
 A thin layer over :func:`lyapforce.bounds.compute_bounds`: it parses the flags into a
 :class:`~lyapforce.spec.RobotSpec` and a :class:`~lyapforce.spec.Workspace`, runs the search
 and prints the result (or its JSON). Defaults come from the built-in default problem.
+
+``--branch`` (default ``worst``) picks the inverse-kinematics branch, defined geometrically
+in :mod:`lyapforce.robots` (:data:`BRANCH_HELP`): ``worst`` bounds every branch that reaches
+the whole box and reports the worst case, with the branch of each extreme and one
+``branches`` entry per branch in ``--json``.
 """
 
 from __future__ import annotations
@@ -14,13 +19,23 @@ import typer
 
 from ..bounds import DEFAULT_SAMPLES, compute_bounds
 from ..errors import SingularWorkspaceError, SpecError
-from ..robots import BRANCHES, SUGGESTED_WORKSPACES, load_robot
-from ..spec import RobotSpec, Workspace, default_problem
+from ..robots import ARM_BRANCHES, SUGGESTED_WORKSPACES, WORST_BRANCH, load_robot
+from ..spec import RobotSpec, Workspace, default_problem, validate_branch
 from ._common import emit_json, fail, guarded
 
 __all__ = ["register", "parse_workspace", "parse_names", "parse_floats", "bounds_command"]
 
 ROBOTS = ("ur5", "panda", "puma560", "point")
+
+#: What ``--branch`` means (the geometric definition of :mod:`lyapforce.robots`).
+BRANCH_HELP = (
+    f"IK branch: {WORST_BRANCH} (default: every branch that reaches the whole box, worst case) "
+    f"or one of {', '.join(ARM_BRANCHES)}. Shoulder left: seen from above, looking from the "
+    "waist (joint 1) axis towards the point, the plane in which joints 2-3 move the point lies "
+    "to the left; elbow up: the elbow (joint 3) axis lies above the line from the shoulder "
+    "(joint 2) axis to the point in that plane. The same test for built-ins and --urdf. An arm "
+    "without lateral shoulder offset (panda) has front_up ... back_down, the point model single."
+)
 
 
 def parse_workspace(text: str) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
@@ -95,7 +110,7 @@ def bounds_command(
         None, "--workspace", help="Box XMIN:XMAX,YMIN:YMAX,ZMIN:ZMAX in the base frame, m (default: the default problem's, or the robot's reachable box)."
     ),
     e_max: float | None = typer.Option(None, "--e-max", help="Error radius e_max of (28), m (> 0)."),
-    branch: str | None = typer.Option(None, "--branch", help=f"IK branch: {', '.join(BRANCHES)}."),
+    branch: str | None = typer.Option(None, "--branch", help=BRANCH_HELP),
     samples: int = typer.Option(DEFAULT_SAMPLES, "--samples", help="Sobol points besides the 27 structured ones."),
     seed: int = typer.Option(0, "--seed", help="Seed of the Sobol sequence."),
     safety_factor: float = typer.Option(1.0, "--safety-factor", help=">= 1: multiplies λ_M and Φ, divides λ_m."),
@@ -103,7 +118,10 @@ def bounds_command(
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
-    """λ_m, λ_M and Φ of an arm over a workspace box (a sampled estimate), eqs. (28), (37)."""
+    """λ_m, λ_M and Φ of an arm over a workspace box (a sampled estimate), eqs. (28), (37).
+
+    By default every IK branch that reaches the box is bounded and the worst case reported.
+    """
     default = default_problem()
     if robot is not None and urdf is not None:
         fail("give either --robot or --urdf, not both.")
@@ -141,14 +159,14 @@ def bounds_command(
             typer.echo(f"note: no --workspace given; using {spec.name}'s reachable box {box}.", err=True)
     else:
         lower, upper = dws.lower, dws.upper
+    if branch is not None:
+        validate_branch("--branch", branch)
     ws = Workspace(
         lower=lower,
         upper=upper,
         e_max=dws.e_max if e_max is None else e_max,
         branch=dws.branch if branch is None else branch,
     )
-    if ws.branch not in BRANCHES:
-        fail(f"--branch: unknown branch {ws.branch!r}; choose one of {', '.join(BRANCHES)}.")
     model = load_robot(spec)
     try:
         result = compute_bounds(
