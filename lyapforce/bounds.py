@@ -33,7 +33,6 @@ result is the worst case over the rest: the smallest λ_m and σ_min(J), the lar
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -640,7 +639,9 @@ def plant_bounds_for(problem: Problem, *, show_progress: bool | None = None) -> 
     problem : Problem
         With ``bounds`` given, they are wrapped as they are (``kind = "user"``). Otherwise
         the robot of ``problem.robot`` (with its payload) is loaded and bounded over
-        ``problem.workspace`` by :func:`compute_bounds` with default settings.
+        ``problem.workspace`` by :func:`compute_bounds` with default settings (once per
+        robot spec and box in a process: the result is deterministic and frozen, and is
+        reused by later calls and by :func:`simulation_branch`).
     show_progress : bool, optional
         Progress bar (None: only on a terminal).
 
@@ -661,17 +662,26 @@ def plant_bounds_for(problem: Problem, *, show_progress: bool | None = None) -> 
             notes=(f"bounds given in the problem file (source: {b.source})",),
         )
     assert problem.robot is not None and problem.workspace is not None  # Problem validates this
-    robot = load_robot(problem.robot)
-    return compute_bounds(robot, problem.workspace, show_progress=show_progress)
+    return _robot_bounds(problem.robot, problem.workspace, show_progress)
 
 
-@functools.lru_cache(maxsize=16)
-def _worst_lambda_max_branch(spec: RobotSpec, workspace: Workspace) -> str:
-    """The branch of the worst λ_M of ``spec``'s arm over ``workspace`` (cached: bounds are
-    deterministic for a given robot and box, and a campaign asks once per run)."""
-    result = compute_bounds(load_robot(spec), workspace, show_progress=False)
-    assert result.lambda_max_at is not None and result.lambda_max_at.branch is not None
-    return result.lambda_max_at.branch
+# The default search is deterministic (seeded Sobol points, deterministic refinement) and its
+# result is frozen, so one process computes it once per (robot spec, box): ``tune`` and the
+# simulations that follow it (which need the branch of the worst λ_M) share it. A URDF file
+# edited while the process runs is not seen again.
+_CACHE_SIZE = 16
+_ROBOT_BOUNDS: dict[tuple[RobotSpec, Workspace], BoundsResult] = {}
+
+
+def _robot_bounds(spec: RobotSpec, workspace: Workspace, show_progress: bool | None) -> BoundsResult:
+    key = (spec, workspace)
+    hit = _ROBOT_BOUNDS.get(key)
+    if hit is None:
+        hit = compute_bounds(load_robot(spec), workspace, show_progress=show_progress)
+        if len(_ROBOT_BOUNDS) >= _CACHE_SIZE:
+            _ROBOT_BOUNDS.pop(next(iter(_ROBOT_BOUNDS)))
+        _ROBOT_BOUNDS[key] = hit
+    return hit
 
 
 def simulation_branch(problem: Problem, robot: Robot) -> str:
@@ -679,8 +689,8 @@ def simulation_branch(problem: Problem, robot: Robot) -> str:
 
     A named ``workspace.branch`` is used as it is. For ``"worst"`` (the default) it is the
     branch on which the problem's arm has its largest λ_M over the box (the worst case of
-    :func:`compute_bounds`; computed once per robot and box, then cached); a robot with one
-    branch (the point model) uses it.
+    :func:`plant_bounds_for`'s search, computed once per robot and box in a process and
+    shared with it); a robot with one branch (the point model) uses it.
 
     Parameters
     ----------
@@ -701,4 +711,6 @@ def simulation_branch(problem: Problem, robot: Robot) -> str:
         return branch
     if len(names) == 1 or ws is None or problem.robot is None:
         return names[0]
-    return _worst_lambda_max_branch(problem.robot, ws)
+    at = _robot_bounds(problem.robot, ws, False).lambda_max_at
+    assert at is not None and at.branch is not None
+    return at.branch
