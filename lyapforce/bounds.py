@@ -337,8 +337,9 @@ class _Evaluator:
         if s[-1] < tol.SIGMA_MIN_J_THRESHOLD:
             raise SingularWorkspaceError(
                 f"{self.robot.name} is near a singularity in the workspace: sigma_min(J) = {s[-1]:.4g} m/rad "
-                f"< threshold {tol.SIGMA_MIN_J_THRESHOLD:g} at x = {_fmt(tuple(x))} m, q = {_fmt(tuple(q))}; "
-                "B(x) grows without bound there. Shrink the box or move it away from that point."
+                f"< threshold {tol.SIGMA_MIN_J_THRESHOLD:g} at x = {_fmt(tuple(x))} m, q = {_fmt(tuple(q))} "
+                f"(branch {self.branch}); B(x) grows without bound there. Shrink the box or move it "
+                "away from that point" + (", or name another --branch." if self.ws.branch == WORST_BRANCH else ".")
             )
         return _Point(q, B, dB, float(s[-1]), U[:, -1], Vt[-1], dJx)
 
