@@ -895,8 +895,10 @@ def ur5(frame: str = "tool0", lock_values: Sequence[float] = (0.0, 0.0, 0.0)) ->
     Active joints: ``shoulder_pan_joint``, ``shoulder_lift_joint``, ``elbow_joint``.
     Locked: ``wrist_1_joint``, ``wrist_2_joint``, ``wrist_3_joint`` at ``lock_values``
     (default 0 rad). Operational point: origin of frame ``tool0``.
-    All four branches exist; in front of the base (x > 0, joint 1 near 0) the shoulder is
-    on the left, and ``right_*`` turn the base half a turn.
+    All four branches exist in front of the base; there ``left_*`` keep joint 1 near the
+    point's azimuth (about −0.5 rad at x = (0.4, 0, 0.15) m, the shoulder offset being
+    0.11 m) and ``right_*`` turn the base more than a quarter turn further round (about
+    −2.6 rad there), so that the arm plane passes the point on its other side.
 
     Parameters
     ----------
