@@ -895,10 +895,11 @@ def ur5(frame: str = "tool0", lock_values: Sequence[float] = (0.0, 0.0, 0.0)) ->
     Active joints: ``shoulder_pan_joint``, ``shoulder_lift_joint``, ``elbow_joint``.
     Locked: ``wrist_1_joint``, ``wrist_2_joint``, ``wrist_3_joint`` at ``lock_values``
     (default 0 rad). Operational point: origin of frame ``tool0``.
-    All four branches exist in front of the base; there ``left_*`` keep joint 1 near the
-    point's azimuth (about −0.5 rad at x = (0.4, 0, 0.15) m, the shoulder offset being
-    0.11 m) and ``right_*`` turn the base more than a quarter turn further round (about
-    −2.6 rad there), so that the arm plane passes the point on its other side.
+    All four branches exist in front of the base. With the lateral offset o = 0.191 m of
+    the arm plane from the waist axis, a point at azimuth ψ and horizontal distance ρ has
+    joint 1 at ψ − asin(o/ρ) on ``left_*`` and at ψ − π + asin(o/ρ) on ``right_*``
+    (−0.50 and −2.64 rad at x = (0.4, 0, 0.15) m): on the right branches the base turns
+    round so that the arm plane passes the point on its other side.
 
     Parameters
     ----------
