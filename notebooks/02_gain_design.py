@@ -24,6 +24,7 @@
 # `lyapforce.synthesis`; the figure from `lyapforce.plots`.
 
 # %%
+# %matplotlib inline
 from pathlib import Path
 
 import numpy as np
@@ -86,6 +87,7 @@ regions = [
 ]
 for phi, reg in zip(phis, regions, strict=True):
     print(f"Φ = {phi:5.1f} kg: {100 * reg.fraction:5.1f} % of the grid certified")
+# figure: the certified (k_P, k_D) region for four values of Φ
 plot_certified_region(regions)
 
 # %% [markdown]
@@ -111,6 +113,7 @@ print("solver:", design.stats)
 # %%
 g = design.gains
 here = certified_region_grid(g.kf, g.ki, bounds, kp_range=(50, 4000), kd_range=(5, 400), n_kp=160, n_kd=160)
+# figure: the tuned gains on their certified region
 plot_certified_region(here, points={"tuned": (g.kp, g.kd)})
 
 # %% [markdown]
@@ -130,13 +133,14 @@ for norm in ("l1", "l2"):
 # %%
 fix = repair(bad, bounds, problem.limits, robustness=1.5, stiffness=problem.environment)
 print("with γ >= 1.5:", fix.gains, "| γ* =", round(fix.margins.robustness, 3))
+# figure: the given and the repaired gains on the repaired gains' region
 plot_certified_region(
     certified_region_grid(fix.gains.kf, fix.gains.ki, bounds, kp_range=(50, 4000), kd_range=(5, 400)),
     points={"given": (bad.kp, bad.kd), "repaired (γ ≥ 1.5)": (fix.gains.kp, fix.gains.kd)},
 )
 
 # %% [markdown]
-# ## 5. How conservative are (41)–(43)? (issue 7; more in notebook 04)
+# ## 5. How conservative are (41)–(43)? (more in notebook 04)
 # The linearised loop (27) at the equilibrium has an exact stable region (Routh–Hurwitz for
 # B = βI, eigenvalues otherwise). The share of it that the paper's conditions certify, on a
 # (k_P, k_D) grid at the tuned k_F, k_I:

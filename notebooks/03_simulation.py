@@ -29,6 +29,7 @@
 # `lyapforce.plots`; the notebook holds no logic.
 
 # %%
+# %matplotlib inline
 from lyapforce.campaign import run_campaign
 from lyapforce.plots import plot_campaign, plot_simulation
 from lyapforce.robots import load_robot
@@ -56,6 +57,7 @@ print("f_d:", contact.summary.f_d, " final f:", contact.summary.f_final)
 print(f"force error {m.final_force_error:.2e} N, tangential error {m.final_tangential_error:.2e} m, "
       f"|x - x_inf| = {m.distance_to_equilibrium:.2e} m, overshoot {m.force_overshoot:.1f} N, "
       f"settling {m.settling_time} s, wall {contact.summary.wall_time:.2f} s")
+# figure: contact from rest
 plot_simulation(contact)
 
 # %% [markdown]
@@ -68,18 +70,20 @@ plot_simulation(contact)
 # %%
 unplanned = simulate(problem, choice.gains, scenario="unplanned", rho=choice.rho, robot=robot)
 print(to_dict(unplanned.metrics))
+# figure: unplanned contact from free space
 plot_simulation(unplanned)
 
 # %% [markdown]
 # ## V(t) in continuous time
 #
 # The proof is a continuous-time argument; with the certificate's ρ and the arm in
-# contact throughout, V must not increase (checked to a stated relative tolerance, `V_INCREASE_RTOL` in `lyapforce.tolerances`).
+# contact throughout, V must not increase (checked to a stated relative tolerance, set in `lyapforce.tolerances`).
 
 # %%
 cont = simulate(problem, choice.gains, scenario="contact", rho=choice.rho, robot=robot,
                 sample_period=0.0, duration=2.0)
 print("V non-increasing:", cont.metrics.v_nonincreasing, " largest relative increase:", cont.metrics.v_max_increase)
+# figure: the continuous-time run and V(t)
 plot_simulation(cont)
 
 # %% [markdown]
@@ -105,6 +109,7 @@ for controller in ("paper", "full"):
 # %%
 bad = simulate(problem, Gains(kp=5000.0, kd=1.0, kf=0.0, ki=100.0), scenario="contact", robot=robot)
 print(bad.metrics.diverged, bad.metrics.divergence_reason, "at t =", bad.metrics.divergence_time, "s")
+# figure: the diverging run with uncertified gains
 plot_simulation(bad)
 
 # %% [markdown]
@@ -117,4 +122,5 @@ plot_simulation(bad)
 # %%
 camp = run_campaign(problem, choice.gains, rho=choice.rho, runs=8, workers=2, duration=3.0, show_progress=False)
 print(to_dict(camp.summary))
+# figure: the campaign's runs
 plot_campaign(camp)

@@ -84,6 +84,7 @@ for rc in comparisons:
     )
 
 # %%
+# figure: stable, certified at Φ = 0 and certified regions for each (k_F, k_I)
 fig, axes = plt.subplots(1, len(comparisons), figsize=(13, 4), sharey=True)
 for ax, rc in zip(axes, comparisons, strict=True):
     a = rc.arrays()
@@ -157,6 +158,7 @@ print(
 print(f"guaranteed ‖ẋ(0)‖ at e(0) = 0: {roa.guaranteed_speed:.3f} m/s")
 
 # %%
+# figure: guaranteed initial error against initial speed
 speeds, errors = np.array(roa.tradeoff).T
 fig, ax = plt.subplots(figsize=(5, 3.5))
 ax.plot(speeds, errors * 1e3)

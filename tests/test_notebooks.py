@@ -1,8 +1,14 @@
-"""Every committed notebook executes top to bottom (nbclient), outputs cleared in the repository.
+"""Every committed notebook executes top to bottom (nbclient) and shows the figures it draws.
 
-Generic: picks up every ``notebooks/*.ipynb``. Makes sure a Jupyter kernel spec exists for
-this interpreter first (a fresh virtual environment created by ``.ci/run`` has none until
-``python -m ipykernel install --sys-prefix`` runs).
+Generic: picks up every ``notebooks/*.ipynb``. A code cell that draws a figure says so with
+one ``# figure: <what it shows>`` comment line per figure (:data:`FIGURE_MARKER`); after
+execution each such cell must hold exactly that many image outputs (PNG or SVG), and no
+unmarked cell may hold one. A figure that comes out as the text ``<Figure size ...>`` (a bare
+matplotlib ``Figure`` with no display formatter) therefore fails, and so does one shown twice.
+
+Makes sure a Jupyter kernel spec exists for this interpreter first (a fresh virtual
+environment created by ``.ci/run`` has none until ``python -m ipykernel install --sys-prefix``
+runs).
 """
 
 from __future__ import annotations
@@ -20,6 +26,21 @@ NOTEBOOK_DIR = Path(__file__).resolve().parent.parent / "notebooks"
 NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))
 
 pytestmark = pytest.mark.notebook
+
+#: Start of the comment line that announces one figure in a code cell.
+FIGURE_MARKER = "# figure:"
+#: Output MIME types that are a rendered figure.
+IMAGE_MIMES = ("image/png", "image/svg+xml")
+
+
+def figures_announced(source: str) -> int:
+    """Number of ``# figure:`` comment lines in a code cell's source."""
+    return sum(line.strip().startswith(FIGURE_MARKER) for line in source.splitlines())
+
+
+def images_shown(outputs: list) -> int:
+    """Number of outputs of a code cell that carry a PNG or SVG image."""
+    return sum(any(m in o.get("data", {}) for m in IMAGE_MIMES) for o in outputs)
 
 
 @pytest.fixture(scope="module")
@@ -63,3 +84,22 @@ def test_notebook_executes(path, kernel_name, tmp_path):
     client.execute()
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.get("output_type") == "error"]
     assert not errors
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    shown = [(i, figures_announced(c.source), images_shown(c.get("outputs", []))) for i, c in enumerate(code)]
+    wrong = [(i, want, got) for i, want, got in shown if want != got]
+    assert not wrong, (
+        f"{path.name}: code cells (index, figures announced, images shown) differ: {wrong}; "
+        "a bare matplotlib Figure needs a display formatter (%matplotlib inline) and must end its cell"
+    )
+    announced = sum(want for _, want, _ in shown)
+    source_markers = figures_announced(path.with_suffix(".py").read_text(encoding="utf-8"))
+    assert announced == source_markers, f"{path.name}: {announced} figure markers, its .py source has {source_markers}"
+
+
+def test_figure_counting_sees_a_bare_figure_as_text():
+    """The counters above: a marked cell whose figure printed as text shows no image."""
+    text_only = [{"output_type": "execute_result", "data": {"text/plain": "<Figure size 800x900 with 5 Axes>"}}]
+    image = [{"output_type": "display_data", "data": {"image/png": "iVBOR", "text/plain": "<Figure>"}}]
+    assert figures_announced("x = 1\n# figure: a plot\nplot(x)\n# figures are drawn below\n") == 1
+    assert images_shown(text_only) == 0
+    assert images_shown(image + text_only) == 1

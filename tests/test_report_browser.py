@@ -2,12 +2,17 @@
 
 Chromium takes a screenshot (it must not be blank) and dumps the DOM after layout (it must
 hold the MathML and every section). Network access is disabled in the browser flags, so a
-report that needed a CDN would render without it. CI installs Debian's ``chromium``
-(see ``.ci/run``).
+report that needed a CDN would render without it.
+
+Without Chromium the tests skip, saying so, so that the README's test command passes on any
+machine. CI installs Debian's ``chromium`` and sets ``LYAPFORCE_REQUIRE_BROWSER=1``
+(:data:`REQUIRE_ENV`), under which a missing Chromium fails instead: a browser test that
+silently skipped in CI would prove nothing.
 """
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import tempfile
@@ -21,6 +26,36 @@ from lyapforce.report import SECTIONS, render_html
 pytestmark = pytest.mark.browser
 
 CHROMIUM = next((p for p in ("/usr/bin/chromium", shutil.which("chromium") or "") if p and Path(p).exists()), None)
+
+#: Environment variable that makes a missing Chromium a failure (set by ``.ci/run``).
+REQUIRE_ENV = "LYAPFORCE_REQUIRE_BROWSER"
+
+#: What to do when Chromium is missing.
+INSTALL_HINT = "install it with: apt-get install -y chromium fonts-lmodern"
+
+
+def missing_chromium(environ: dict[str, str] | None = None) -> tuple[bool, str]:
+    """What a browser test does without Chromium: ``(fail, reason)``.
+
+    Fails when :data:`REQUIRE_ENV` is set to a true value (``1``, ``true``, ``yes``), skips
+    otherwise; the reason says which and how to install Chromium.
+    """
+    value = (os.environ if environ is None else environ).get(REQUIRE_ENV, "")
+    if value.strip().lower() in ("1", "true", "yes"):
+        return True, f"chromium is not installed and {REQUIRE_ENV}={value} requires it: {INSTALL_HINT}"
+    return False, f"chromium is not installed ({INSTALL_HINT}; {REQUIRE_ENV}=1 makes this a failure)"
+
+
+@pytest.fixture(scope="module")
+def chromium() -> str:
+    """Path of the Chromium executable; skips (or, in CI, fails) the test when there is none."""
+    if CHROMIUM is None:
+        fail, reason = missing_chromium()
+        if fail:
+            pytest.fail(reason)
+        pytest.skip(reason)
+    return CHROMIUM
+
 
 #: Flags of every Chromium run: headless, no sandbox (containers), nothing fetched.
 FLAGS = (
@@ -39,13 +74,9 @@ FLAGS = (
 MIN_INK_FRACTION = 0.02
 
 
-def _chromium(args: list[str], profile: str) -> subprocess.CompletedProcess[str]:
-    if CHROMIUM is None:
-        # Not a skip: CI installs chromium, and a browser test that silently skips there
-        # would prove nothing. Deselect locally with ``-m "not browser"``.
-        pytest.fail("chromium is not installed: apt-get install -y chromium fonts-lmodern")
+def _chromium(exe: str, args: list[str], profile: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [CHROMIUM, *FLAGS, f"--user-data-dir={profile}", *args],
+        [exe, *FLAGS, f"--user-data-dir={profile}", *args],
         capture_output=True,
         text=True,
         timeout=120,
@@ -54,7 +85,7 @@ def _chromium(args: list[str], profile: str) -> subprocess.CompletedProcess[str]
 
 
 @pytest.fixture(scope="module")
-def report_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def report_file(chromium: str, tmp_path_factory: pytest.TempPathFactory) -> Path:
     from test_report import HOSTILE, synthetic_job
 
     path = tmp_path_factory.mktemp("browser") / "report.html"
@@ -62,12 +93,12 @@ def report_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
-def test_screenshot_is_not_blank(report_file: Path, tmp_path: Path) -> None:
+def test_screenshot_is_not_blank(chromium: str, report_file: Path, tmp_path: Path) -> None:
     from PIL import Image
 
     shot = tmp_path / "shot.png"
     with tempfile.TemporaryDirectory() as profile:
-        proc = _chromium([f"--screenshot={shot}", report_file.as_uri()], profile)
+        proc = _chromium(chromium, [f"--screenshot={shot}", report_file.as_uri()], profile)
     assert shot.exists(), proc.stderr[-2000:]
     img = np.asarray(Image.open(shot).convert("L"), dtype=float)
     assert img.shape == (1300, 900)
@@ -76,9 +107,9 @@ def test_screenshot_is_not_blank(report_file: Path, tmp_path: Path) -> None:
     assert ink > MIN_INK_FRACTION, f"only {ink:.3%} of the screenshot differs from the background"
 
 
-def test_dom_has_mathml_and_sections_and_no_script(report_file: Path):
+def test_dom_has_mathml_and_sections_and_no_script(chromium: str, report_file: Path):
     with tempfile.TemporaryDirectory() as profile:
-        proc = _chromium(["--dump-dom", report_file.as_uri()], profile)
+        proc = _chromium(chromium, ["--dump-dom", report_file.as_uri()], profile)
     dom = proc.stdout
     assert "<math" in dom, proc.stderr[-2000:]
     assert dom.count("<svg") >= 3
@@ -87,3 +118,15 @@ def test_dom_has_mathml_and_sections_and_no_script(report_file: Path):
     # The hostile name stayed text: the browser built no script element from it.
     assert "<script" not in dom
     assert "&lt;script&gt;alert(1)&lt;/script&gt;" in dom
+
+
+@pytest.mark.parametrize(
+    ("value", "fails"),
+    [("1", True), ("true", True), ("YES", True), ("", False), ("0", False), ("no", False)],
+    ids=["1", "true", "YES", "empty", "0", "no"],
+)
+def test_missing_chromium_fails_only_when_required(value: str, fails: bool) -> None:
+    fail, reason = missing_chromium({REQUIRE_ENV: value} if value else {})
+    assert fail is fails
+    assert "chromium is not installed" in reason and "apt-get install -y chromium" in reason
+    assert REQUIRE_ENV in reason
