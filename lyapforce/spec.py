@@ -226,6 +226,13 @@ class Task:
 
     The force set point is ``f_d = force * n`` so that ``f_d ∈ R(K)``, as the paper
     assumes below eq. (11). ``force >= 0`` presses against the plane.
+
+    Parameters
+    ----------
+    position : (3,) float
+        Desired position x_d in the base frame, m.
+    force : float
+        Desired normal force f_dn along n, N. Must be >= 0.
     """
 
     position: Vec3 = (0.4, 0.0, 0.2)
@@ -268,7 +275,19 @@ class Range:
 
 @dataclass(frozen=True)
 class GainLimits:
-    """The user's admissible range for each gain (actuator, noise, sample-rate limits)."""
+    """The user's admissible range for each gain (actuator, noise, sample-rate limits).
+
+    Parameters
+    ----------
+    kp : Range
+        Admissible k_P, N/m.
+    kd : Range
+        Admissible k_D, N s/m.
+    kf : Range
+        Admissible k_F, dimensionless.
+    ki : Range
+        Admissible k_I, 1/s. Its upper end must be > 0.
+    """
 
     kp: Range = field(default_factory=lambda: Range(10.0, 1.0e5, "limits.kp"))
     kd: Range = field(default_factory=lambda: Range(1.0, 2.0e3, "limits.kd"))
@@ -426,6 +445,32 @@ class Problem:
     """A complete design problem: plant (bounds or robot + workspace), environment, task, limits.
 
     Exactly one of ``bounds`` or ``robot`` (with ``workspace``) gives the plant facts.
+
+    Parameters
+    ----------
+    name : str
+        Name of the problem, shown in outputs and reports (a problem file's stem when the
+        file gives none).
+    description : str
+        One line saying what the problem is, shown in reports.
+    bounds : PlantBounds, optional
+        Raw plant bounds, taken as true.
+    robot : RobotSpec, optional
+        The arm model whose bounds lyapforce estimates over ``workspace``.
+    workspace : Workspace, optional
+        The box (and error radius) over which the robot's bounds are taken.
+    environment : Environment
+        The elastic plane.
+    task : Task
+        Set points.
+    limits : GainLimits
+        Admissible gain ranges.
+    design : DesignSpec
+        Design requirements.
+    simulation : SimulationSpec
+        Simulation settings.
+    gains : Gains, optional
+        Gains to use instead of tuned ones (:func:`lyapforce.simulate.choose_gains`).
     """
 
     name: str = "problem"

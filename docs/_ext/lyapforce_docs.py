@@ -430,6 +430,8 @@ class ProblemFile(Directive):
             sec = _section(self.state.document, f"[{f.name}]", f"problem-table-{f.name}")
             sec += _para(f"Class {cls.__module__}.{cls.__name__}; ",
                          "optional table." if optional else "optional table (every key has a default).")
+            if docs.get(f.name):
+                sec += _parse_rst(self, docs[f.name])
             sec += self._summary(cls)
             nested = all(dataclasses.is_dataclass(typing.get_type_hints(cls)[g.name]) for g in dataclasses.fields(cls))
             sec += self._key_table(cls, nested=nested)
