@@ -35,6 +35,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import types
 import typing
 from pathlib import Path
 from typing import Any
@@ -253,7 +254,8 @@ class Errata(Directive):
 
 
 # --------------------------------------------------------------------------- CLI
-def _walk_commands(cmd: Any, ctx: Any, path: tuple[str, ...]) -> list[tuple[tuple[str, ...], Any, Any]]:
+def walk_commands(cmd: Any, ctx: Any, path: tuple[str, ...]) -> list[tuple[tuple[str, ...], Any, Any]]:
+    """``(path, command, context)`` for ``cmd`` and, depth first, every visible subcommand."""
     out = [(path, cmd, ctx)]
     sub = getattr(cmd, "commands", None)
     if sub:
@@ -262,7 +264,7 @@ def _walk_commands(cmd: Any, ctx: Any, path: tuple[str, ...]) -> list[tuple[tupl
             if child is None or getattr(child, "hidden", False):
                 continue
             cctx = child.context_class(child, info_name=name, parent=ctx)
-            out += _walk_commands(child, cctx, (*path, name))
+            out += walk_commands(child, cctx, (*path, name))
     return out
 
 
@@ -282,7 +284,7 @@ class CliReference(Directive):
         root = typer.main.get_command(app)
         rctx = root.context_class(root, info_name="lyapforce")
         out: list[nodes.Node] = []
-        for path, cmd, ctx in _walk_commands(root, rctx, ("lyapforce",)):
+        for path, cmd, ctx in walk_commands(root, rctx, ("lyapforce",)):
             title = " ".join(path)
             sec = _section(self.state.document, title, f"cli-{'-'.join(path)}")
             usage = cmd.get_usage(ctx)
@@ -315,9 +317,10 @@ class CliReference(Directive):
 
 # --------------------------------------------------------------------------- problem file
 def _type_text(tp: Any) -> str:
+    """A field's type as a problem-file reader thinks of it (number, list of 3 number, ...)."""
     origin = typing.get_origin(tp)
     args = typing.get_args(tp)
-    if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+    if origin in (typing.Union, types.UnionType):
         inner = [a for a in args if a is not type(None)]
         text = " or ".join(_type_text(a) for a in inner)
         return f"{text}, optional" if len(inner) < len(args) else text

@@ -1,0 +1,80 @@
+"""The documentation's generated pages cover what they claim to (fast; no Sphinx build).
+
+The full build (``python -m sphinx -W -b html docs docs/_build/html``) runs in CI after the
+tests; these checks catch a generator that silently drops something: a public name missing
+from the API reference, a command missing from the CLI reference, a problem-file table
+missing from its reference, set-up commands that are not the README's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import sys
+import typing
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+pytest.importorskip("sphinx")
+pytest.importorskip("numpydoc")
+sys.path.insert(0, str(ROOT / "docs" / "_ext"))
+import lyapforce_docs  # noqa: E402
+
+
+def test_setup_commands_are_the_readmes_first_two_lines() -> None:
+    commands = lyapforce_docs.readme_commands().splitlines()
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert len(commands) == 2
+    assert commands[0].startswith("python -m pip install") and "lyapforce tune" in commands[0]
+    assert commands[1].endswith("python -m pytest")
+    assert readme.index(commands[0]) < readme.index(commands[1]) < readme.index("## ")
+
+
+def test_api_page_lists_every_public_name_once() -> None:
+    import lyapforce
+
+    page = lyapforce_docs.api_page()
+    listed = re.findall(r"^   (\w+)$", page, flags=re.M)
+    public = [n for n in lyapforce.__all__ if not n.startswith("__")]
+    assert sorted(listed) == sorted(public)
+    for module in re.findall(r"^\.\. currentmodule:: (\S+)$", page, flags=re.M):
+        assert module.startswith("lyapforce")
+
+
+def test_cli_walk_reaches_every_command() -> None:
+    import typer.main
+
+    from lyapforce.cli import COMMAND_MODULES, app
+
+    root = typer.main.get_command(app)
+    ctx = root.context_class(root, info_name="lyapforce")
+    paths = [path for path, _, _ in lyapforce_docs.walk_commands(root, ctx, ("lyapforce",))]
+    assert paths[0] == ("lyapforce",)
+    assert {p[1] for p in paths[1:]} >= set(COMMAND_MODULES)
+
+
+def test_problem_tables_are_the_problem_dataclass_fields() -> None:
+    from lyapforce.spec import Problem
+
+    hints = typing.get_type_hints(Problem)
+    tables = [f.name for f in dataclasses.fields(Problem)
+              if dataclasses.is_dataclass(lyapforce_docs._strip_optional(hints[f.name]))]
+    assert {"bounds", "robot", "workspace", "environment", "task", "limits", "design", "simulation"} <= set(tables)
+    for name in tables:
+        cls = lyapforce_docs._strip_optional(hints[name])
+        docs = lyapforce_docs._param_docs(cls)
+        missing = [f.name for f in dataclasses.fields(cls) if f.init and f.name not in docs]
+        if cls.__name__ != "Range":
+            assert not missing, f"[{name}] keys without a description in {cls.__name__}'s docstring: {missing}"
+
+
+@pytest.mark.parametrize(
+    ("tp", "text"),
+    [(float, "number"), (float | None, "number, optional"), (tuple[float, float, float], "list of 3 number"),
+     (tuple[str, ...], "list of string"), (str, "string")],
+    ids=["float", "optional", "vec3", "names", "str"],
+)
+def test_type_text(tp: object, text: str) -> None:
+    assert lyapforce_docs._type_text(tp) == text
