@@ -58,8 +58,9 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize_scalar
 
+from . import closedloop
+from .closedloop import StiffnessLike, lyapunov_matrix, lyapunov_value, rho_window, stiffness_range
 from .errors import InfeasibleError, SpecError
-from .linear import StiffnessLike, _normal, stiffness_range
 from .spec import Environment, Gains, PlantBounds, Task
 from .tolerances import ATTRACTION_RHO_EDGE
 
@@ -75,94 +76,8 @@ __all__ = [
 ]
 
 
-def rho_window(gains: Gains, bounds: PlantBounds) -> tuple[float, float] | None:
-    """The open interval of ρ satisfying (41)–(43) (erratum ``k_P > ρ²λ_M``), 1/s.
-
-    Parameters
-    ----------
-    gains : Gains
-        Controller gains.
-    bounds : PlantBounds
-        λ_M and Φ (kg), Φ valid over ``||e|| <= e_max``.
-
-    Returns
-    -------
-    (float, float) or None
-        ``(k_I/(1 + k_F), min(k_D/(λ_M + Φ/2 + k_D²/(4k_P)), sqrt(k_P/λ_M)))``, or None if
-        empty.
-    """
-    lo = gains.ki / (1.0 + gains.kf)
-    hi41 = gains.kd / (bounds.lambda_max + bounds.phi / 2.0 + gains.kd**2 / (4.0 * gains.kp))
-    hi43 = float(np.sqrt(gains.kp / bounds.lambda_max))
-    hi = min(hi41, hi43)
-    return (float(lo), float(hi)) if lo < hi else None
-
-
-def lyapunov_matrix(
-    gains: Gains, B: Any, stiffness: float, rho: float, normal: Any = (0.0, 0.0, 1.0)
-) -> np.ndarray:
-    """The paper's Lyapunov matrix P, eq. (30), on ``z = (ẋ, e, s_n)``.
-
-    Parameters
-    ----------
-    gains : Gains
-        Controller gains.
-    B : float or (3, 3) array
-        Inertia B(x), kg.
-    stiffness : float
-        k, N/m.
-    rho : float
-        ρ, 1/s.
-    normal : (3,) array
-        Unit normal n.
-
-    Returns
-    -------
-    (7, 7) ndarray
-        ``P`` with ``V = ½ zᵀ P z`` (29).
-    """
-    Bm = np.asarray(B, dtype=float)
-    Bm = float(Bm) * np.eye(3) if Bm.ndim == 0 else Bm
-    n = _normal(normal, 1.0)
-    k = float(stiffness)
-    P = np.zeros((7, 7))
-    P[:3, :3] = Bm
-    P[:3, 3:6] = -rho * Bm
-    P[3:6, :3] = -rho * Bm
-    P[3:6, 3:6] = gains.kp * np.eye(3) + (1.0 + gains.kf) * k * np.outer(n, n)
-    P[3:6, 6] = gains.ki * k * n
-    P[6, 3:6] = gains.ki * k * n
-    P[6, 6] = rho * gains.ki * k
-    return P
-
-
-def lyapunov_value(
-    gains: Gains, B: Any, stiffness: float, rho: float, z: Any, normal: Any = (0.0, 0.0, 1.0)
-) -> float:
-    """``V = ½ zᵀ P z``, eqs. (29)–(30).
-
-    Parameters
-    ----------
-    gains : Gains
-        Controller gains.
-    B : float or (3, 3) array
-        Inertia at the current x, kg.
-    stiffness : float
-        k, N/m.
-    rho : float
-        ρ, 1/s.
-    z : (7,) array
-        ``(ẋ, e, s_n)``: m/s, m, m·s.
-    normal : (3,) array
-        Unit normal n.
-
-    Returns
-    -------
-    float
-        V, J.
-    """
-    zz = np.asarray(z, dtype=float).reshape(7)
-    return float(0.5 * zz @ lyapunov_matrix(gains, B, stiffness, rho, normal) @ zz)
+# rho_window (41)-(43), lyapunov_matrix P (30) and lyapunov_value V (29) are those of
+# lyapforce.closedloop (lambdified from lyapforce.symbolic), re-exported under their old names.
 
 
 def level_set_bound(gains: Gains, bounds: PlantBounds, e_max: float, rho: float) -> float:
@@ -184,7 +99,9 @@ def level_set_bound(gains: Gains, bounds: PlantBounds, e_max: float, rho: float)
     float
         c*, J (negative when (43) fails at this ρ: then no level set works).
     """
-    return 0.5 * (gains.kp - rho**2 * bounds.lambda_max) * float(e_max) ** 2
+    # k_P − ρ² λ_M is the slack of (43) at this ρ (the Schur complement of (40), block 1)
+    slack43 = closedloop.forms().slack["43"](kp=gains.kp, rho=float(rho), lambda_max=bounds.lambda_max)
+    return 0.5 * float(slack43) * float(e_max) ** 2
 
 
 def worst_case_value(
@@ -241,7 +158,8 @@ def initial_integral_state(
 ) -> float:
     """``s_n(0)`` when the force integral of (16) starts at zero, m·s.
 
-    From (18)–(22): ``s_n = ∫₀ᵗ nᵀe dτ − k_P nᵀ(x∞ − x_d)/(k_I k)``, with x∞ of (12).
+    From (18)–(22): ``s_n = ∫₀ᵗ nᵀe dτ − k_P nᵀ(x∞ − x_d)/(k_I k)``, with x∞ of (12):
+    :func:`lyapforce.closedloop.integral_state` with a zero force integral.
 
     Parameters
     ----------
@@ -260,10 +178,9 @@ def initial_integral_state(
         σ = s_n(0).
     """
     k = float(environment.stiffness if stiffness is None else stiffness)
-    n = environment.n
-    # nᵀ(x∞ − x_d) = f_dn/k + nᵀ(x0 − x_d), eq. (12)
-    offset = task.force / k + float(n @ (environment.x0 - np.asarray(task.position)))
-    return -gains.kp * offset / (gains.ki * k)
+    return closedloop.integral_state(
+        gains, np.zeros(3), n=environment.n, x0=environment.x0, k=k, x_d=task.position, f_dn=task.force
+    )
 
 
 @dataclass(frozen=True)

@@ -37,11 +37,18 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
 
+from . import closedloop
+from .closedloop import (
+    LAMBDA_MIN_ASSUMED_NOTE,
+    StiffnessRange,
+    inertia_range,
+    inertia_samples,
+    stiffness_range,
+)
 from .errors import SpecError
 from .spec import Environment, Gains, PlantBounds
 from .tolerances import CERTIFICATE_EIG_RTOL
@@ -70,18 +77,16 @@ __all__ = [
 #: The derived conditions, by the paper's equation numbers.
 EQUATIONS: tuple[str, ...] = ("41", "42", "43")
 
-#: A stiffness range: an :class:`~lyapforce.spec.Environment` (its ``stiffness_min`` and
-#: ``stiffness_max``), a pair ``(k_min, k_max)`` in N/m, or ``None`` (per unit stiffness).
-StiffnessLike = Environment | tuple[float, float] | Sequence[float] | None
+#: A stiffness range as :data:`lyapforce.closedloop.StiffnessLike` (a
+#: :class:`~lyapforce.closedloop.StiffnessRange`, an :class:`~lyapforce.spec.Environment`, a
+#: pair ``(k_min, k_max)`` in N/m or one value), or ``None`` (per unit stiffness).
+StiffnessLike = StiffnessRange | Environment | tuple[float, float] | Sequence[float] | float | None
 
 
 # --------------------------------------------------------------------------- the symbolic forms
-@lru_cache(maxsize=1)
 def _forms() -> Any:
-    """The lambdified results of the sympy derivation (imported on first use: sympy is slow)."""
-    from .symbolic import numeric_forms
-
-    return numeric_forms()
+    """The lambdified results of the sympy derivation (:func:`lyapforce.closedloop.forms`)."""
+    return closedloop.forms()
 
 
 def _sdot_coefficient_fn() -> Any:
@@ -118,40 +123,28 @@ def _array(name: str, value: Any, *, allow_zero: bool = False) -> np.ndarray:
     return a
 
 
-def stiffness_pair(stiffness: StiffnessLike) -> tuple[float, float] | None:
-    """Return ``(k_min, k_max)`` in N/m, or ``None``.
+def stiffness_pair(stiffness: StiffnessLike) -> StiffnessRange | None:
+    """Return the :class:`~lyapforce.closedloop.StiffnessRange` ``(k_min, k_max)``, or ``None``.
+
+    :func:`lyapforce.closedloop.stiffness_range`, with ``None`` passed through (per unit
+    stiffness).
 
     Parameters
     ----------
-    stiffness : Environment, (float, float), float or None
+    stiffness : StiffnessRange, Environment, (float, float), float or None
         An environment (its ``stiffness_min``/``stiffness_max``), a pair in N/m, one value,
         or ``None``.
 
     Returns
     -------
-    (float, float) or None
+    StiffnessRange or None
 
     Raises
     ------
     SpecError
         If a value is not finite and positive, or ``k_min > k_max``.
     """
-    if stiffness is None:
-        return None
-    if isinstance(stiffness, Environment):
-        return (float(stiffness.stiffness_min), float(stiffness.stiffness_max))  # type: ignore[arg-type]
-    if isinstance(stiffness, int | float):
-        k = float(_array("stiffness", stiffness))
-        return (k, k)
-    try:
-        lo, hi = stiffness  # type: ignore[misc]
-    except (TypeError, ValueError):
-        raise SpecError("stiffness", f"expected (k_min, k_max) in N/m, got {stiffness!r}.") from None
-    lo = float(_array("stiffness.k_min", lo))
-    hi = float(_array("stiffness.k_max", hi))
-    if lo > hi:
-        raise SpecError("stiffness.k_min", f"k_min = {lo!r} exceeds k_max = {hi!r}; swap them.")
-    return (lo, hi)
+    return None if stiffness is None else stiffness_range(stiffness)
 
 
 def _check_bounds(lambda_max: Any, phi: Any, lambda_min: Any) -> tuple[np.ndarray, ...]:
@@ -268,9 +261,7 @@ def _core(
     def full(x: Any) -> np.ndarray:
         return np.broadcast_to(np.asarray(x, dtype=float), shape)
 
-    lo = full(nf.rho_lower["42"](**kw))
-    u41 = full(nf.rho_upper["41"](**kw))
-    u43 = full(nf.rho_upper["43"](**kw))
+    lo, u41, u43 = (full(v) for v in closedloop.rho_window_ends(kp, kd, kf, ki, lM, phi))
     up = np.minimum(u41, u43)
     nonempty = lo < up
     r = full(_rule_rho(lo, u41, u43) if rho is None else rho)
@@ -821,7 +812,7 @@ class DecayRate:
     samples : int
         Number of (B, k) pairs evaluated.
     note : str
-        How B was sampled (and whether λ_m was missing).
+        How B was sampled (and, when λ_m was missing, that 1 % of λ_M stood in for it).
     """
 
     rate: float
@@ -830,21 +821,6 @@ class DecayRate:
     worst_stiffness: float
     samples: int
     note: str
-
-
-def _inertias(lm: float, lM: float, n_iso: int, n_random: int, seed: int) -> np.ndarray:
-    """B samples with eigenvalues in [λ_m, λ_M], n = e_z: isotropic grid, aligned vertices, random."""
-    mats = [b * np.eye(3) for b in np.geomspace(lm, lM, max(int(n_iso), 2))]
-    if lM > lm:
-        for bits in range(1, 7):
-            mats.append(np.diag([lM if (bits >> i) & 1 else lm for i in range(3)]))
-        rng = np.random.default_rng(seed)
-        for i in range(int(n_random)):
-            Qr, rr = np.linalg.qr(rng.normal(size=(3, 3)))
-            Qr = Qr * np.sign(np.diag(rr))
-            b = rng.choice([lm, lM], size=3) if i % 2 == 0 else rng.uniform(lm, lM, size=3)
-            mats.append(Qr @ np.diag(b) @ Qr.T)
-    return np.array(mats)
 
 
 def linearized_decay_rate(
@@ -861,8 +837,9 @@ def linearized_decay_rate(
 
     At ẋ = 0 the Coriolis term vanishes (C is linear in ẋ), so the linearisation is
     ``ż = F₀ z`` with ``F₀ = [[−k_D B⁻¹, B⁻¹(k_P I + k'_F k nnᵀ), k_I k B⁻¹ n], [−I, 0, 0],
-    [0ᵀ, nᵀ, 0]]`` (27). The rate ``−max Re λ(F₀)`` is minimised over a **sample** of the
-    box: isotropic ``βI`` on a geometric grid of [λ_m, λ_M], the six aligned anisotropic
+    [0ᵀ, nᵀ, 0]]`` (27) (:func:`lyapforce.closedloop.closed_loop_matrix`, from the
+    derivation). The rate ``−max Re λ(F₀)`` is minimised over a **sample** of the box
+    (:func:`lyapforce.closedloop.inertia_samples`): isotropic ``βI`` on a geometric grid of [λ_m, λ_M], the six aligned anisotropic
     vertices, random unaligned B (Haar rotations, eigenvalues at the extremes or uniform),
     times a geometric grid of k in [k_min, k_max]. Sampled, so an upper estimate of the true
     worst case. In stiff contact the slow normal pole is ≈ −k_I/(1 + k_F): that is the speed
@@ -873,7 +850,9 @@ def linearized_decay_rate(
     gains : Gains
         The gains.
     bounds : PlantBounds
-        λ_M and, if known, λ_m (kg). Without λ_m only ``B = λ_M I`` is used (said in ``note``).
+        λ_M and, if known, λ_m (kg). Without λ_m,
+        :func:`lyapforce.closedloop.assumed_lambda_min` (1 % of λ_M) stands in (said in
+        ``note``).
     stiffness : Environment or (float, float)
         ``[k_min, k_max]``, N/m.
     n_isotropic : int
@@ -893,29 +872,20 @@ def linearized_decay_rate(
     kpair = stiffness_pair(stiffness)
     if kpair is None:
         raise SpecError("stiffness", "the decay rate needs the stiffness range (k_min, k_max) in N/m.")
-    lM = bounds.lambda_max
-    if bounds.lambda_min is None:
-        lm = lM
-        note = "λ_m not given: only B = λ_M I sampled"
-    else:
-        lm = bounds.lambda_min
-        note = (
-            f"sampled: {max(int(n_isotropic), 2)} isotropic βI, 6 aligned vertices, "
-            f"{int(n_random)} random B in [λ_m, λ_M]"
-        )
-    Bs = _inertias(lm, lM, n_isotropic, n_random, seed)
+    lm, lM, assumed = inertia_range(bounds)
+    note = (
+        f"sampled: {max(int(n_isotropic), 2)} isotropic βI, 6 aligned vertices, "
+        f"{int(n_random)} random B in [λ_m, λ_M]"
+        if lM > lm
+        else "λ_m = λ_M: only B = λ_M I"
+    )
+    if assumed:
+        note += f"; {LAMBDA_MIN_ASSUMED_NOTE}"
+    n = np.array([0.0, 0.0, 1.0])  # the rate does not depend on how B and n are rotated together
+    Bs = np.array(inertia_samples(lm, lM, n, n_isotropic=n_isotropic, n_random=n_random, seed=seed))
     ks = np.unique(np.geomspace(kpair[0], kpair[1], max(int(n_stiffness), 1)))
-    n = np.array([0.0, 0.0, 1.0])
-    nn = np.outer(n, n)
-    Binv = np.linalg.inv(Bs)  # (nb, 3, 3)
     nb, nk = len(Bs), len(ks)
-    F = np.zeros((nb, nk, 7, 7))
-    stiff = g.kp * np.eye(3) + (1.0 + g.kf) * ks[:, None, None] * nn  # (nk, 3, 3)
-    F[:, :, :3, :3] = -g.kd * Binv[:, None]
-    F[:, :, :3, 3:6] = np.einsum("bij,kjl->bkil", Binv, stiff)
-    F[:, :, :3, 6] = g.ki * ks[None, :, None] * (Binv @ n)[:, None, :]
-    F[:, :, 3:6, :3] = -np.eye(3)
-    F[:, :, 6, 3:6] = n
+    F = closedloop.closed_loop_matrices(g, Bs[:, None], ks[None, :], n)  # F₀ of (27), (nb, nk, 7, 7)
     lam = np.linalg.eigvals(F.reshape(-1, 7, 7))
     worst = lam.real.max(axis=1)
     i = int(np.argmax(worst))

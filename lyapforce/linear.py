@@ -28,9 +28,12 @@ Compared with the paper's sufficient conditions (41)–(43) (with the erratum
 measures the share of the stable gain set the certificate covers.
 
 For a general (anisotropic, not aligned with n) inertia there is no such factorisation;
-:func:`linearized_verdict` then computes eigenvalues of python-control state-space
-objects over an isotropic grid, the aligned anisotropic vertices and random unaligned
+:func:`linearized_verdict` then computes the eigenvalues of F₀ (the poles of
+:func:`state_space`) over an isotropic grid, the aligned anisotropic vertices and random unaligned
 inertias within ``[λ_m, λ_M]``, and over ``k`` in ``[k_min, k_max]``.
+
+F₀, the stiffness range, the inertia range (with its one rule for a missing λ_m) and the
+inertia samples come from :mod:`lyapforce.closedloop`, i.e. from the sympy derivation.
 
 The linearised verdict concerns the equilibrium only (local, exponential stability); it
 needs neither Φ nor ``e_max``. The paper's Lyapunov argument is what covers the
@@ -46,13 +49,20 @@ from typing import Any
 import control
 import numpy as np
 
-from .errors import SpecError
-from .spec import Environment, Gains, PlantBounds
-from .tolerances import (
-    LINEAR_LAMBDA_MIN_FALLBACK_FRACTION,
-    LINEAR_STABILITY_RTOL,
-    LINEAR_SYMMETRY_RTOL,
+from .closedloop import (
+    StiffnessLike,
+    closed_loop_matrices,
+    closed_loop_matrix,
+    inertia_matrix,
+    inertia_range,
+    inertia_samples,
+    stiffness_range,
+    unit_normal,
+    window_nonempty,
 )
+from .errors import SpecError
+from .spec import Gains, PlantBounds
+from .tolerances import LINEAR_STABILITY_RTOL
 
 __all__ = [
     "StiffnessLike",
@@ -72,129 +82,12 @@ __all__ = [
     "region_comparison",
 ]
 
-#: The stiffness argument accepted everywhere in this module: an
-#: :class:`~lyapforce.spec.Environment` (its ``[stiffness_min, stiffness_max]``), a pair
-#: ``(k_min, k_max)`` in N/m, or one stiffness in N/m.
-StiffnessLike = Environment | tuple[float, float] | Sequence[float] | float
-
-
-# --------------------------------------------------------------------------- inputs
-def stiffness_range(stiffness: StiffnessLike) -> tuple[float, float]:
-    """Return ``(k_min, k_max)`` in N/m from an environment, a pair or a number.
-
-    Parameters
-    ----------
-    stiffness : Environment, (float, float) or float
-        The environment stiffness range, N/m.
-
-    Returns
-    -------
-    (float, float)
-        ``0 < k_min <= k_max``.
-
-    Raises
-    ------
-    SpecError
-        If a value is not positive and finite, or ``k_min > k_max``.
-    """
-    if isinstance(stiffness, Environment):
-        return float(stiffness.stiffness_min), float(stiffness.stiffness_max)
-    if isinstance(stiffness, (int, float, np.floating, np.integer)):
-        lo = hi = float(stiffness)
-    else:
-        vals = [float(v) for v in stiffness]  # type: ignore[union-attr]
-        if len(vals) != 2:
-            raise SpecError("stiffness", f"expected (k_min, k_max) in N/m, got {len(vals)} values.")
-        lo, hi = vals
-    if not (np.isfinite(lo) and np.isfinite(hi) and lo > 0 and hi > 0):
-        raise SpecError(
-            "stiffness", f"stiffness must be positive and finite N/m, got ({lo!r}, {hi!r})."
-        )
-    if lo > hi:
-        raise SpecError("stiffness", f"k_min = {lo!r} exceeds k_max = {hi!r}; swap them.")
-    return lo, hi
-
-
-def inertia_range(bounds: PlantBounds) -> tuple[float, float, bool]:
-    """Return ``(λ_m, λ_M, assumed)`` from plant bounds, eq. (37).
-
-    Parameters
-    ----------
-    bounds : PlantBounds
-        λ_M is required; when λ_m is absent, ``λ_M *
-        LINEAR_LAMBDA_MIN_FALLBACK_FRACTION`` stands in for it and ``assumed`` is True.
-
-    Returns
-    -------
-    (float, float, bool)
-        Smallest and largest eigenvalue of B admitted, kg, and whether λ_m was assumed.
-    """
-    lam_max = float(bounds.lambda_max)
-    if bounds.lambda_min is None:
-        return lam_max * LINEAR_LAMBDA_MIN_FALLBACK_FRACTION, lam_max, True
-    return float(bounds.lambda_min), lam_max, False
-
-
-def _normal(normal: Any, stiffness: StiffnessLike) -> np.ndarray:
-    if normal is None:
-        n = stiffness.n if isinstance(stiffness, Environment) else np.array([0.0, 0.0, 1.0])
-    else:
-        n = np.asarray(normal, dtype=float).reshape(-1)
-        if n.shape != (3,) or not np.all(np.isfinite(n)) or np.linalg.norm(n) < 1e-12:
-            raise SpecError("normal", f"expected a non-zero 3-vector, got {normal!r}.")
-    return n / np.linalg.norm(n)
-
-
-def _inertia_matrix(B: Any) -> np.ndarray:
-    Bm = np.asarray(B, dtype=float)
-    if Bm.ndim == 0:
-        Bm = float(Bm) * np.eye(3)
-    if Bm.shape != (3, 3) or not np.all(np.isfinite(Bm)):
-        raise SpecError("B", f"expected a scalar or a 3x3 inertia matrix, got shape {Bm.shape}.")
-    if not np.allclose(Bm, Bm.T, rtol=0.0, atol=LINEAR_SYMMETRY_RTOL * np.abs(Bm).max()):
-        raise SpecError("B", "the inertia matrix must be symmetric, eq. (3a).")
-    if np.linalg.eigvalsh(Bm)[0] <= 0:
-        raise SpecError("B", "the inertia matrix must be positive definite, eq. (37).")
-    return Bm
+# StiffnessLike, stiffness_range, inertia_range, inertia_samples and closed_loop_matrix (F₀ of
+# (27)) live in lyapforce.closedloop (one home, produced from lyapforce.symbolic); they are
+# re-exported here under their old names.
 
 
 # --------------------------------------------------------------------------- the matrix
-def closed_loop_matrix(
-    gains: Gains, B: Any, stiffness: float, normal: Any = (0.0, 0.0, 1.0)
-) -> np.ndarray:
-    """Linearised closed-loop matrix ``F_0(B, k)``: eq. (27) at ``ẋ = 0`` (``C = 0``).
-
-    Parameters
-    ----------
-    gains : Gains
-        k_P (N/m), k_D (N s/m), k_F (1), k_I (1/s).
-    B : float or (3, 3) array
-        Operational-space inertia at the equilibrium, kg (a scalar means ``βI``).
-    stiffness : float
-        Environment stiffness k, N/m.
-    normal : (3,) array
-        Unit normal n of the plane (normalised here).
-
-    Returns
-    -------
-    (7, 7) ndarray
-        ``F_0`` acting on ``z = (ẋ, e, s_n)``.
-    """
-    Bm = _inertia_matrix(B)
-    n = _normal(normal, 1.0)
-    k = float(stiffness)
-    Binv = np.linalg.inv(Bm)
-    # B ẍ = -k_D ẋ + (k_P I + k'_F k n nᵀ) e + k_I k n s_n          (27), C = 0
-    stiff = gains.kp * np.eye(3) + (1.0 + gains.kf) * k * np.outer(n, n)
-    F = np.zeros((7, 7))
-    F[:3, :3] = -gains.kd * Binv
-    F[:3, 3:6] = Binv @ stiff
-    F[:3, 6] = gains.ki * k * (Binv @ n)
-    F[3:6, :3] = -np.eye(3)  # ė = -ẋ      (21)
-    F[6, 3:6] = n  # ṡ_n = nᵀ e              (24)
-    return F
-
-
 def state_space(
     gains: Gains, B: Any, stiffness: float, normal: Any = (0.0, 0.0, 1.0)
 ) -> control.StateSpace:
@@ -220,7 +113,7 @@ def state_space(
         ``ss(F_0, [B⁻¹; 0; 0], [0 I 0], 0)``, 7 states, 3 inputs, 3 outputs.
     """
     F = closed_loop_matrix(gains, B, stiffness, normal)
-    Bm = _inertia_matrix(B)
+    Bm = inertia_matrix(B)
     Bin = np.zeros((7, 3))
     Bin[:3] = np.linalg.inv(Bm)
     Cout = np.zeros((3, 7))
@@ -343,9 +236,8 @@ def paper_certified(
     .. math:: \\frac{k_I}{1 + k_F} < \\rho <
         \\min\\Big(\\frac{k_D}{\\lambda_M + \\Phi/2 + k_D^2/(4 k_P)}, \\sqrt{k_P/\\lambda_M}\\Big)
 
-    is non-empty. This is a stand-alone evaluation of the window of COMMON.md so that this
-    module does not wait for :mod:`lyapforce.conditions`; the tests compare it with the
-    matrix forms of (40)–(41).
+    is non-empty: :func:`lyapforce.closedloop.window_nonempty`, the window ends lambdified
+    from the derivation.
 
     Parameters
     ----------
@@ -360,70 +252,10 @@ def paper_certified(
     -------
     ndarray of bool
     """
-    kp, kd, kf, ki = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (kp, kd, kf, ki)))
-    lo = ki / (1.0 + kf)
-    hi = np.minimum(kd / (lambda_max + phi / 2.0 + kd**2 / (4.0 * kp)), np.sqrt(kp / lambda_max))
-    return lo < hi
+    return window_nonempty(kp, kd, kf, ki, lambda_max, phi)
 
 
 # --------------------------------------------------------------------------- general B
-def inertia_samples(
-    lambda_min: float,
-    lambda_max: float,
-    normal: Any = (0.0, 0.0, 1.0),
-    *,
-    n_isotropic: int = 5,
-    n_random: int = 40,
-    seed: int = 0,
-) -> list[np.ndarray]:
-    """Inertias within ``λ_m I ⪯ B ⪯ λ_M I`` to test the linearised loop on.
-
-    Parameters
-    ----------
-    lambda_min, lambda_max : float
-        Eigenvalue bounds of B, eq. (37), kg.
-    normal : (3,) array
-        The plane normal; the aligned vertices are diagonal in the frame ``(p_1, p_2, n)``.
-    n_isotropic : int
-        Number of isotropic ``βI`` on a geometric grid from λ_m to λ_M (at least 2).
-    n_random : int
-        Number of random unaligned inertias ``Q diag(b) Qᵀ`` (Haar Q; half of them with
-        eigenvalues at the extremes λ_m, λ_M, half uniform in between).
-    seed : int
-        Seed of the random inertias.
-
-    Returns
-    -------
-    list of (3, 3) ndarray
-        Isotropic grid, then the 6 non-isotropic aligned vertices, then the random ones.
-    """
-    n = _normal(normal, 1.0)
-    R = _plane_frame(n)
-    out = [b * np.eye(3) for b in np.geomspace(lambda_min, lambda_max, max(int(n_isotropic), 2))]
-    for bits in range(1, 7):  # 0 and 7 are the isotropic vertices
-        b = [lambda_max if (bits >> i) & 1 else lambda_min for i in range(3)]
-        out.append(R @ np.diag(b) @ R.T)
-    rng = np.random.default_rng(seed)
-    for i in range(int(n_random)):
-        Q, r = np.linalg.qr(rng.normal(size=(3, 3)))
-        Q = Q * np.sign(np.diag(r))
-        if i % 2 == 0:
-            b = rng.choice([lambda_min, lambda_max], size=3)
-        else:
-            b = rng.uniform(lambda_min, lambda_max, size=3)
-        out.append(Q @ np.diag(b) @ Q.T)
-    return out
-
-
-def _plane_frame(n: np.ndarray) -> np.ndarray:
-    """Rotation ``R = (p_1 p_2 n)`` of eq. (7)."""
-    a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    p1 = np.cross(n, a)
-    p1 /= np.linalg.norm(p1)
-    p2 = np.cross(n, p1)
-    return np.column_stack([p1, p2, n])
-
-
 @dataclass(frozen=True)
 class LinearizedVerdict:
     """Eigenvalue verdict on the linearised loop over the inertia and stiffness ranges.
@@ -446,7 +278,8 @@ class LinearizedVerdict:
     stiffness_range : (float, float)
         ``(k_min, k_max)`` used, N/m.
     lambda_min_assumed : bool
-        λ_m was absent from the bounds and a fallback fraction of λ_M was used.
+        λ_m was absent from the bounds and
+        :func:`~lyapforce.closedloop.assumed_lambda_min` (1 % of λ_M) stood in for it.
     samples : int
         Number of ``(B, k)`` pairs whose eigenvalues were computed (before refinement).
     refined : bool
@@ -480,8 +313,8 @@ def linearized_verdict(
 ) -> LinearizedVerdict:
     """Eigenvalues of the linearised loop for B within its bounds and k within its range.
 
-    Computes the poles of :func:`state_space` (python-control) for every inertia of
-    :func:`inertia_samples` and every stiffness of a geometric grid over
+    Computes the poles of :func:`state_space` (the eigenvalues of F₀, in one batched
+    ``numpy.linalg.eigvals``) for every inertia of :func:`inertia_samples` and every stiffness of a geometric grid over
     ``[k_min, k_max]`` (endpoints included). Routh–Hurwitz is exact for isotropic B;
     the unaligned samples are a search, not a proof, for anisotropic B (the
     polytopic SDP of :mod:`lyapforce.polytopic` gives a proof).
@@ -509,19 +342,15 @@ def linearized_verdict(
     """
     lam_min, lam_max, assumed = inertia_range(bounds)
     k_min, k_max = stiffness_range(stiffness)
-    n = _normal(normal, stiffness)
+    n = unit_normal(normal, stiffness)
     ks = np.unique(np.geomspace(k_min, k_max, max(int(n_stiffness), 2)))
     Bs = inertia_samples(lam_min, lam_max, n, n_isotropic=n_isotropic, n_random=n_random, seed=seed)
-    worst = (-np.inf, Bs[0], float(ks[0]))
-    stable = True
-    for B in Bs:
-        for k in ks:
-            poles = state_space(gains, B, float(k), n).poles()
-            re = float(np.max(poles.real))
-            if re >= -LINEAR_STABILITY_RTOL * float(np.max(np.abs(poles))):
-                stable = False
-            if re > worst[0]:
-                worst = (re, B, float(k))
+    # the poles of state_space(gains, B, k, n) are the eigenvalues of F₀(B, k): all at once
+    poles = np.linalg.eigvals(closed_loop_matrices(gains, np.array(Bs)[:, None], ks[None, :], n))
+    re_all = poles.real.max(axis=-1)  # (n_B, n_k)
+    stable = bool(np.all(re_all < -LINEAR_STABILITY_RTOL * np.abs(poles).max(axis=-1)))
+    ib, ik = np.unravel_index(int(np.argmax(re_all)), re_all.shape)
+    worst = (float(re_all[ib, ik]), Bs[ib], float(ks[ik]))
     if refine and lam_max > lam_min:
         re, B, k = _refine_worst(gains, n, (lam_min, lam_max), (k_min, k_max), worst[1], worst[2])
         if re > worst[0]:

@@ -66,17 +66,18 @@ import cvxpy as cp
 import numpy as np
 import scipy.linalg
 
-from .errors import CertificateError, SolverInaccurateWarning, SpecError
-from .linear import (
+from .closedloop import (
     StiffnessLike,
-    _normal,
-    _plane_frame,
     closed_loop_matrix,
     inertia_range,
-    isotropic_stable,
-    paper_certified,
+    loop_rows,
+    plane_frame,
     stiffness_range,
+    unit_normal,
+    window_nonempty,
 )
+from .errors import CertificateError, SolverInaccurateWarning, SpecError
+from .linear import isotropic_stable
 from .spec import Gains, PlantBounds
 from .tolerances import (
     POLYTOPIC_COND_MAX,
@@ -115,8 +116,8 @@ def polytope_vertices(
     Parameters
     ----------
     bounds : PlantBounds
-        λ_m and λ_M of (37), kg (λ_m falls back as in
-        :func:`lyapforce.linear.inertia_range`).
+        λ_m and λ_M of (37), kg (a missing λ_m is replaced as in
+        :func:`lyapforce.closedloop.inertia_range`).
     stiffness : Environment, (float, float) or float
         Stiffness range, N/m.
     vertices : {"isotropic", "aligned"}
@@ -141,7 +142,7 @@ def polytope_vertices(
             for k in ks:
                 out.append((b * np.eye(3), float(k)))
         return out
-    R = _plane_frame(_normal(normal, stiffness))
+    R = plane_frame(unit_normal(normal, stiffness))
     lams = sorted({lam_min, lam_max})
     for b1 in lams:
         for b2 in lams:
@@ -199,6 +200,10 @@ class PolytopicCertificate:
         One 7x7 matrix per θ.
     frame : tuple of tuple of float
         The plane frame ``R = (p_1 p_2 n)`` of eq. (7).
+    lambda_min_assumed : bool
+        λ_m was not given: the inertia set is ``[λ_M/100, λ_M]``
+        (:func:`~lyapforce.closedloop.assumed_lambda_min`), so the proof covers the true
+        inertias only if their λ_m is at least that.
     """
 
     certified: bool
@@ -216,6 +221,7 @@ class PolytopicCertificate:
     P0: tuple[tuple[float, ...], ...] = ()
     P_coeffs: tuple[tuple[tuple[float, ...], ...], ...] = ()
     frame: tuple[tuple[float, ...], ...] = ()
+    lambda_min_assumed: bool = False
 
     def lyapunov_matrix(self, B: Any, stiffness: float) -> np.ndarray:
         """Evaluate the certified ``P`` at an inertia and a stiffness of the set.
@@ -304,10 +310,12 @@ class PolytopicProblem:
         self.bounds = bounds
         self.vertices = vertices
         self.lyapunov = lyapunov
-        self.normal = _normal(normal, stiffness)
-        self.frame = _plane_frame(self.normal)
+        self.normal = unit_normal(normal, stiffness)
+        self.frame = plane_frame(self.normal)
         self.k_range = stiffness_range(stiffness)
-        self.lambda_range = inertia_range(bounds)[:2]
+        lam = inertia_range(bounds)
+        self.lambda_range = (lam.lambda_min, lam.lambda_max)
+        self.lambda_min_assumed = lam.assumed
         self.solver = str(solver).upper()
         lam_min, lam_max = self.lambda_range
         if vertices == "full":
@@ -334,12 +342,7 @@ class PolytopicProblem:
     # ------------------------------------------------------------------ numbers
     def _H(self, gains: Gains, k: float) -> np.ndarray:
         """``H(k) = [-k_D I, k_P I + k'_F k n nᵀ, k_I k n]`` so that ``F_0 = F_c + E_1 B⁻¹ H``."""
-        n = self.normal
-        H = np.zeros((3, 7))
-        H[:, :3] = -gains.kd * np.eye(3)
-        H[:, 3:6] = gains.kp * np.eye(3) + (1.0 + gains.kf) * k * np.outer(n, n)
-        H[:, 6] = gains.ki * k * n
-        return H
+        return loop_rows(gains.kp, gains.kd, gains.kf, gains.ki, k, self.normal)
 
     def _balanced(self, gains: Gains) -> tuple[np.ndarray, list[np.ndarray]]:
         mats = [closed_loop_matrix(gains, B, k, self.normal) for B, k in self._points]
@@ -517,6 +520,7 @@ class PolytopicProblem:
             "status": status,
             "solver": self.solver,
             "solve_time_s": dt,
+            "lambda_min_assumed": self.lambda_min_assumed,
         }
         if (
             status not in ("optimal", "optimal_inaccurate")
@@ -850,8 +854,8 @@ def polytopic_region(
     _, k_max = prob.k_range
     KP, KD = np.meshgrid(kp, kd)
     stable = isotropic_stable(KP, KD, kf, ki, bounds.lambda_max, k_max)
-    pap = paper_certified(KP, KD, kf, ki, bounds.lambda_max, bounds.phi)
-    pap0 = paper_certified(KP, KD, kf, ki, bounds.lambda_max, 0.0)
+    pap = window_nonempty(KP, KD, kf, ki, bounds.lambda_max, bounds.phi)
+    pap0 = window_nonempty(KP, KD, kf, ki, bounds.lambda_max, 0.0)
     sdp = np.zeros_like(stable)
     total = 0.0
     with progress_bar(int(KP.size), "polytopic SDP grid", show=show_progress) as bar:

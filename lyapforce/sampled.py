@@ -49,15 +49,17 @@ from typing import Any, Literal
 import numpy as np
 import scipy.linalg
 
-from .errors import SpecError
-from .linear import (
+from .closedloop import (
     StiffnessLike,
-    _inertia_matrix,
-    _normal,
-    _plane_frame,
+    inertia_matrix,
     inertia_range,
+    inertia_samples,
+    loop_rows,
+    open_loop_matrix,
     stiffness_range,
+    unit_normal,
 )
+from .errors import SpecError
 from .spec import Gains, PlantBounds, Problem
 from .tolerances import SAMPLED_BISECTION_RTOL, SAMPLED_SPECTRAL_RTOL
 
@@ -106,15 +108,16 @@ def plant_matrices(
     B_p : (6, 3) ndarray
         ``[[B⁻¹], [0]]``.
     """
-    Bm = _inertia_matrix(B)
-    n = _normal(normal, 1.0)
-    Binv = np.linalg.inv(Bm)
-    A = np.zeros((6, 6))
-    A[:3, 3:] = float(stiffness) * Binv @ np.outer(n, n)
-    A[3:, :3] = -np.eye(3)
-    Bp = np.zeros((6, 3))
-    Bp[:3] = Binv
+    A, Bp, _ = _plant(B, stiffness, normal)
     return A, Bp
+
+
+def _plant(B: Any, stiffness: float, normal: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``A_p``, ``B_p`` and ``c_e`` (``ṡ_n = c_e p``, (24)) from F₀ of (27) with every gain 0."""
+    F = open_loop_matrix(B, stiffness, normal)
+    Bp = np.zeros((6, 3))
+    Bp[:3] = np.linalg.inv(inertia_matrix(B))
+    return F[:6, :6], Bp, F[6:7, :6]
 
 
 def discretize(A: np.ndarray, Bp: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
@@ -143,12 +146,11 @@ def discretize(A: np.ndarray, Bp: np.ndarray, T: float) -> tuple[np.ndarray, np.
 
 
 def _controller(gains: Gains, stiffness: float, n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``w = K_p p + K_σ σ`` of the sampled law (16)."""
-    Kp = np.zeros((3, 6))
-    Kp[:, :3] = -gains.kd * np.eye(3)
-    Kp[:, 3:] = gains.kp * np.eye(3) + gains.kf * float(stiffness) * np.outer(n, n)
-    Ks = gains.ki * float(stiffness) * n.reshape(3, 1)
-    return Kp, Ks
+    """``w = K_p p + K_σ σ`` of the sampled law (16): the rows H of (27) minus the contact's."""
+    H = loop_rows(gains.kp, gains.kd, gains.kf, gains.ki, stiffness, n)
+    H0 = loop_rows(0.0, 0.0, 0.0, 0.0, stiffness, n)  # the spring k n nᵀ e, part of the plant
+    K = H - H0
+    return K[:, :6], K[:, 6:7]
 
 
 def discrete_closed_loop(
@@ -183,12 +185,10 @@ def discrete_closed_loop(
         (7, 7) on ``(ẋ, e, σ)``, or (10, 10) on ``(ẋ, e, σ, w_{j-1})`` with ``delay``.
     """
     t = _period(T)
-    n = _normal(normal, 1.0)
-    A, Bp = plant_matrices(B, stiffness, n)
+    n = unit_normal(normal)
+    A, Bp, ce = _plant(B, stiffness, n)
     Phi, Gam = discretize(A, Bp, t)
     Kp, Ks = _controller(gains, stiffness, n)
-    ce = np.zeros((1, 6))
-    ce[0, 3:] = n
     if not delay:
         top = np.hstack([Phi + Gam @ Kp, Gam @ Ks])
         bottom = np.hstack([t * ce, np.ones((1, 1))])
@@ -246,18 +246,17 @@ def _samples(
 ) -> list[tuple[np.ndarray, float]]:
     lam_min, lam_max, _ = inertia_range(bounds)
     k_min, k_max = stiffness_range(stiffness)
+    if vertices not in ("isotropic", "aligned"):
+        raise SpecError("vertices", f"expected 'isotropic' or 'aligned', got {vertices!r}.")
     g = max(int(n_grid), 2)
-    betas = np.unique(np.geomspace(lam_min, lam_max, g))
+    Bs = inertia_samples(lam_min, lam_max, n, n_isotropic=g, n_random=0)
+    betas = np.unique([B[0, 0] for B in Bs[:g]])  # the isotropic grid
     ks = np.unique(np.geomspace(k_min, k_max, g))
     out = [(b * np.eye(3), float(k)) for b in betas for k in ks]
     if vertices == "aligned":
-        R = _plane_frame(n)
-        for bits in range(1, 7):
-            d = [lam_max if (bits >> i) & 1 else lam_min for i in range(3)]
+        for B in Bs[g:]:  # the aligned anisotropic vertices
             for k in sorted({k_min, k_max}):
-                out.append((R @ np.diag(d) @ R.T, float(k)))
-    elif vertices != "isotropic":
-        raise SpecError("vertices", f"expected 'isotropic' or 'aligned', got {vertices!r}.")
+                out.append((B, float(k)))
     return out
 
 
@@ -281,6 +280,9 @@ class SampledVerdict:
         One-sample delay modelled.
     samples : int
         Number of ``(B, k)`` evaluated.
+    lambda_min_assumed : bool
+        λ_m was not given and :func:`~lyapforce.closedloop.assumed_lambda_min` (1 % of λ_M)
+        stood in for it.
     """
 
     stable: bool
@@ -290,6 +292,7 @@ class SampledVerdict:
     sample_period: float
     delay: bool
     samples: int
+    lambda_min_assumed: bool = False
 
 
 def sampled_verdict(
@@ -329,7 +332,7 @@ def sampled_verdict(
     SampledVerdict
     """
     t = _period(T)
-    n = _normal(normal, stiffness)
+    n = unit_normal(normal, stiffness)
     worst = (-1.0, np.eye(3), 0.0)
     pts = _samples(bounds, stiffness, n, vertices, n_grid)
     for B, k in pts:
@@ -344,6 +347,7 @@ def sampled_verdict(
         sample_period=t,
         delay=bool(delay),
         samples=len(pts),
+        lambda_min_assumed=inertia_range(bounds).assumed,
     )
 
 

@@ -45,6 +45,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from . import tolerances as tol
+from .closedloop import equilibrium, lyapunov_values
 from .errors import LyapforceError, SimulationError, SpecError
 from .spec import Gains, PlantBounds, Problem, RobotSpec, to_dict
 
@@ -394,112 +395,8 @@ def tangent_basis(n: Array) -> tuple[Array, Array]:
     return p1, p2
 
 
-def equilibrium(
-    n: Array, x0: Array, k: float, x_d: Array, f_dn: float
-) -> tuple[Array, Array]:
-    """Equilibrium of the closed loop, eqs. (12)-(14).
-
-    .. math::
-
-        x_\\infty = K^- (f_d + K x_0) + (I - K^- K) x_d
-                 = n f_{dn}/k + n n^T x_0 + (I - n n^T) x_d, \\qquad f_\\infty = f_d .
-
-    Parameters
-    ----------
-    n : (3,) array
-        Unit normal of the plane (into the environment).
-    x0 : (3,) array
-        A point of the undeformed plane, m.
-    k : float
-        Stiffness, N/m.
-    x_d : (3,) array
-        Position set point, m.
-    f_dn : float
-        Desired normal force, N (``f_d = f_dn n``).
-
-    Returns
-    -------
-    x_inf, f_inf : (3,) arrays
-    """
-    n = np.asarray(n, dtype=float)
-    x0 = np.asarray(x0, dtype=float)
-    x_d = np.asarray(x_d, dtype=float)
-    nn = np.outer(n, n)
-    x_inf = n * (f_dn / k) + nn @ x0 + (np.eye(3) - nn) @ x_d
-    return x_inf, f_dn * n
-
-
-def lyapunov_values(
-    B: Array,
-    xdot: Array,
-    x: Array,
-    force_integral: Array,
-    *,
-    gains: Gains,
-    rho: float,
-    k: float,
-    n: Array,
-    x0: Array,
-    x_d: Array,
-    f_dn: float,
-) -> Array:
-    """The Lyapunov function (29)-(30) along a trajectory.
-
-    ``V = 1/2 z^T P z`` with ``z = (xdot, e, s_n)``, ``e = x_inf - x`` (17) and
-
-    .. math::
-
-        s_n = \\frac{1}{k} n^T \\int_0^t \\Delta f\\, d\\tau
-              - \\frac{k_P}{k_I k^2}\\left(f_{dn} + k n^T (x_0 - x_d)\\right)
-
-    from eqs. (19) and (22). Expanded as in (39):
-    ``V = 1/2 xdot^T B xdot - ρ xdot^T B e + 1/2 e^T (k_P I + k'_F k n n^T) e
-    + k_I k s_n n^T e + 1/2 ρ k_I k s_n^2``.
-
-    Parameters
-    ----------
-    B : (N, 3, 3) array
-        Operational-space inertia along the run, kg.
-    xdot, x : (N, 3) arrays
-        Velocity (m/s) and position (m).
-    force_integral : (N, 3) array
-        ``int (f_d - f) dt``, N s.
-    gains : Gains
-        The controller's gains.
-    rho : float
-        ρ of the certificate, 1/s.
-    k : float
-        Stiffness, N/m.
-    n, x0 : (3,) arrays
-        The plane.
-    x_d : (N, 3) or (3,) array
-        Position set point, m (per sample, when it changes during the run).
-    f_dn : float
-        Desired normal force, N.
-
-    Returns
-    -------
-    (N,) array
-        V, J.
-    """
-    n = np.asarray(n, dtype=float)
-    x_d = np.broadcast_to(np.asarray(x_d, dtype=float), x.shape)
-    nn = np.outer(n, n)
-    x_inf = n * (f_dn / k) + x_d @ (np.eye(3) - nn) + nn @ np.asarray(x0, dtype=float)
-    e = x_inf - x
-    s_n = force_integral @ n / k - gains.kp / (gains.ki * k * k) * (
-        f_dn + k * ((np.asarray(x0) - x_d) @ n)
-    )
-    Bxd = np.einsum("nij,nj->ni", B, xdot)
-    en = e @ n
-    kfp = 1.0 + gains.kf
-    return (
-        0.5 * np.einsum("ni,ni->n", xdot, Bxd)
-        - rho * np.einsum("ni,ni->n", Bxd, e)
-        + 0.5 * (gains.kp * np.einsum("ni,ni->n", e, e) + kfp * k * en * en)
-        + gains.ki * k * s_n * en
-        + 0.5 * rho * gains.ki * k * s_n * s_n
-    )
+# equilibrium (x_inf of (12)) and lyapunov_values (V of (29) along a run, with s_n of (22))
+# are those of lyapforce.closedloop (lambdified from lyapforce.symbolic), imported above.
 
 
 # --------------------------------------------------------------------------- gains

@@ -54,6 +54,8 @@ __all__ = [
     "Derivation",
     "NumericForm",
     "NumericForms",
+    "ARRAY_ARGUMENTS",
+    "STATE_SCALARS",
     "DerivationError",
     "derive",
     "numeric_forms",
@@ -346,6 +348,7 @@ class Derivation:
         placeholder for C(x, xdot)), ``"n"``, ``"xdot"``, ``"e"``, ``"s_n"``, ``"x"``, ...).
     objects : dict
         Intermediate results by name, for the notebook and the tests (``"F"``, ``"M"``, ``"G"``,
+        ``"F0"`` (F at ``C = 0``), ``"s_n"`` ((22) in the force integral w), ``"V"`` (29),
         ``"P"``, ``"PF"``, ``"half_Pdot"``, ``"core_sym"``, ``"Vdot_34"``, ``"Vdot_36"``,
         ``"Vdot_38_bound"``, ``"V_39"``, ``"V_40"``, ``"x_inf"``, ``"christoffel"``, ...).
     seconds : float
@@ -679,7 +682,7 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
     back = dict(zip(x, x_inf - e, strict=True))
     prove("24", ("24",), "sdot_n = n^T e", sdot_n_of.subs(back) - (n.T * e)[0, 0])
     omega_of_s = _solve_linear(s_n_of.subs(dict(zip(S.w, n * S.omega, strict=True))) - S.s_n, S.omega, n)
-    obj.update(d=d, omega_of_s=omega_of_s)
+    obj.update(d=d, omega_of_s=omega_of_s, s_n=s_n_of)
 
     # ---- closed loop (26)/(27) ---------------------------------------------------------
     to_z = {**back, **dict(zip(S.w, n * omega_of_s, strict=True))}
@@ -697,7 +700,9 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
     Ks = G1[:, 3:6]
     a_ks, c_ks = _iso_plus_nn(Ks, n)
     prove("27_Ks", ("27",), f"the stiffness block is {sp.sstr(a_ks)} I + {sp.sstr(c_ks)} n n^T", Ks - (a_ks * I3 + c_ks * nnT))
-    obj.update(M=M, G=G, F=F, Minv=Minv, Ks=Ks)
+    # the linearisation at the equilibrium: xdot = 0, so C(x, xdot) = 0 (C is linear in xdot)
+    F0 = F.xreplace(dict.fromkeys(Cm, 0))
+    obj.update(M=M, G=G, F=F, F0=F0, Minv=Minv, Ks=Ks)
 
     ns = SimpleNamespace(**vars(S))
     ns.C, ns.Bdot, ns.S_e, ns.K, ns.Kminus = Cm, Bdot, S_e, K, Km
@@ -1055,10 +1060,51 @@ def derive() -> Derivation:
     return _derive_all()
 
 
+#: Array arguments the numeric forms take besides the scalars of :data:`SYMBOLS`: name ->
+#: shape. ``B``, ``Binv`` (B⁻¹ written with its own symbols, as in F (27)) are symmetric
+#: (only the upper triangle is read); ``n`` must be a unit vector (the forms are reduced
+#: with ``nᵀn = 1``); ``xdot``, ``e`` (m/s, m) and ``s_n`` (m·s) are the coordinates z of
+#: (25); ``x0``, ``x_d`` (m), ``f_dn`` (N) and ``w = ∫₀ᵗ Δf dτ`` (N·s) are the plane, the
+#: set points and the force integral of (16).
+ARRAY_ARGUMENTS: dict[str, tuple[int, ...]] = {
+    "B": (3, 3),
+    "Binv": (3, 3),
+    "n": (3,),
+    "xdot": (3,),
+    "e": (3,),
+    "x0": (3,),
+    "x_d": (3,),
+    "w": (3,),
+}
+
+#: Scalar arguments of the state and the task (not symbols of the conditions).
+STATE_SCALARS: tuple[str, ...] = ("s_n", "f_dn")
+
+
+@functools.lru_cache(maxsize=1)
+def _argument_table() -> dict[sp.Symbol, tuple[str, tuple[int, ...]]]:
+    """Every symbol a numeric form may contain -> (keyword, index into that keyword's array)."""
+    S = _make_symbols()
+    table: dict[sp.Symbol, tuple[str, tuple[int, ...]]] = {s_: (name, ()) for name, s_ in SYMBOLS.items()}
+    table[S.s_n] = ("s_n", ())
+    table[S.f_dn] = ("f_dn", ())
+    arrays = {"B": S.B, "Binv": S.Binv, "n": S.n, "xdot": S.xdot, "e": S.e, "x0": S.x0, "x_d": S.x_d, "w": S.w}
+    for name, m in arrays.items():
+        shape = ARRAY_ARGUMENTS[name]
+        for i in range(m.rows):
+            for j in range(m.cols):
+                idx = (i, j) if len(shape) == 2 else (i,)
+                table.setdefault(m[i, j], (name, idx))  # symmetric: the upper triangle comes first
+    return table
+
+
 class NumericForm:
     """A lambdified (numpy) form of a derived expression, called with keyword arguments.
 
-    Keywords are the names of :data:`SYMBOLS`; extra keywords are ignored; arrays broadcast.
+    Keywords are the names of :data:`SYMBOLS` (scalars), of :data:`ARRAY_ARGUMENTS` (arrays
+    whose trailing axes have the stated shape) and of :data:`STATE_SCALARS`; extra keywords
+    are ignored; leading axes broadcast. The expression is lambdified once, as one function
+    of all its entries (common subexpressions eliminated).
 
     Parameters
     ----------
@@ -1076,67 +1122,144 @@ class NumericForm:
         self.expr = expr
         entries = list(expr) if isinstance(expr, sp.MatrixBase) else [expr]
         free = set().union(*(sp.sympify(t).free_symbols for t in entries))
-        unknown = free - set(_NAME_OF)
+        table = _argument_table()
+        unknown = free - set(table)
         if unknown:
-            raise DerivationError(f"{name}: symbols {sorted(map(str, unknown))} are not in SYMBOLS")
-        self.args: tuple[str, ...] = tuple(sorted(_NAME_OF[s_] for s_ in free))
-        syms = [SYMBOLS[a] for a in self.args]
-        self.shape: tuple[int, ...] = tuple(expr.shape) if isinstance(expr, sp.MatrixBase) else ()
-        self._fns = [sp.lambdify(syms, t, modules="numpy") for t in entries]
+            raise DerivationError(f"{name}: symbols {sorted(map(str, unknown))} are not form arguments")
+        syms = sorted(free, key=lambda s_: (table[s_][0], table[s_][1]))
+        self._where: tuple[tuple[str, tuple[int, ...]], ...] = tuple(table[s_] for s_ in syms)
+        #: The keyword arguments the form needs, sorted.
+        self.args: tuple[str, ...] = tuple(sorted({w[0] for w in self._where}))
+        self.shape: tuple[int, ...] = ()
+        if isinstance(expr, sp.MatrixBase):  # a column vector gives shape (rows,)
+            self.shape = (expr.rows,) if expr.cols == 1 else tuple(expr.shape)
+        self._fn = sp.lambdify(syms, entries, modules="numpy", cse=True)
 
     def __repr__(self) -> str:
         return f"NumericForm({self.name!r}, args={self.args}, kind={self.kind!r})"
 
     def __call__(self, **kwargs: Any) -> np.ndarray:
-        """Evaluate at the given keyword values (see :data:`SYMBOLS` for the names)."""
+        """Evaluate at the given keyword values (see :data:`SYMBOLS` and :data:`ARRAY_ARGUMENTS`)."""
         missing = [a for a in self.args if a not in kwargs]
         if missing:
             raise SpecError(missing[0], f"{self.name} needs keyword arguments {list(self.args)}; missing {missing}.")
-        vals = [np.asarray(kwargs[a], dtype=float) for a in self.args]
-        shape = np.broadcast_shapes(*(a.shape for a in vals)) if vals else ()
-        outs = [np.broadcast_to(np.asarray(fn(*vals), dtype=float), shape) for fn in self._fns]
+        arrays: dict[str, np.ndarray] = {}
+        batch: list[tuple[int, ...]] = []
+        for a in self.args:
+            v = np.asarray(kwargs[a], dtype=float)
+            tail = ARRAY_ARGUMENTS.get(a, ())
+            if tail and v.shape[v.ndim - len(tail):] != tail:
+                raise SpecError(a, f"{self.name}: {a} must have trailing shape {tail}, got {v.shape}.")
+            arrays[a] = v
+            batch.append(v.shape[: v.ndim - len(tail)])
+        shape = np.broadcast_shapes(*batch) if batch else ()
+        vals = [arrays[a][(..., *idx)] if idx else arrays[a] for a, idx in self._where]
+        if shape == ():  # one point: Python floats (numpy scalar arithmetic is several times slower)
+            try:
+                flat = np.array(self._fn(*(float(v) for v in vals)), dtype=float)
+            except ArithmeticError:  # overflow or 1/0: numpy's inf/nan semantics instead
+                flat = np.array(self._fn(*vals), dtype=float)
+            if self.kind == "matrix":
+                return flat.reshape(self.shape)
+            return flat[0] > 0 if self.kind == "condition" else flat[0]
+        outs = [np.broadcast_to(np.asarray(o, dtype=float), shape) for o in self._fn(*vals)]
         if self.kind == "matrix":
             return np.stack(outs, axis=-1).reshape(shape + self.shape)
         out = np.array(outs[0], dtype=float)
         return out > 0 if self.kind == "condition" else out
 
 
+#: The groups of :class:`NumericForms`: attribute -> prefix of the forms' names.
+_GROUPS: dict[str, str] = {
+    "conditions": "condition ",
+    "slack": "slack ",
+    "rho_lower": "rho_lower ",
+    "rho_upper": "rho_upper ",
+    "blocks": "block ",
+}
+
+
 @dataclass(frozen=True)
-class NumericForms:
-    """Vectorised numpy callables of the derived conditions (see :func:`numeric_forms`).
+class NumericForms(Mapping[str, NumericForm]):
+    """Every lambdified form of the derivation, by name (see :func:`numeric_forms`).
+
+    A mapping ``name -> NumericForm``, so that the forms can be listed, cached or compiled
+    without knowing their names. The names:
+
+    * ``"condition 41"``, ``"condition 42"``, ``"condition 43"``: bool arrays (the strict
+      inequality of (41)–(43) holds); ``"slack 41"`` ...: ``lhs − rhs`` of the derived
+      ``lhs > rhs`` (units of that condition).
+    * ``"rho_lower 42"``, ``"rho_upper 41"``, ``"rho_upper 43"``: the ends of the ρ window, 1/s.
+    * ``"block Q38"``, ``"block P40_xe"``, ``"block P40_s"``: 2×2 blocks of (38) and (40).
+    * ``"sdot_coefficient"``: ``k (ρ k'_F − k_I)`` of (36)/(38).
+    * ``"F0"``: the 7×7 closed-loop matrix F of (27) at ``ẋ = 0`` (``C = 0``), in ``Binv``.
+    * ``"P"``: the 7×7 Lyapunov matrix of (30), in ``B``.
+    * ``"V"``: ``V = ½ zᵀ P z`` of (29) (= (39) with ``ṡ_n = nᵀe``), in ``xdot``, ``e``, ``s_n``.
+    * ``"x_inf"``: the equilibrium (12), in ``n``, ``x0``, ``x_d``, ``f_dn``, ``k``.
+    * ``"s_n"``: the integral coordinate of (22) from the force integral ``w`` (19), (22).
 
     Attributes
     ----------
-    conditions : dict of str to NumericForm
-        ``"41"``, ``"42"``, ``"43"`` -> bool array (the strict inequality holds).
-    slack : dict of str to NumericForm
-        Same keys -> ``lhs - rhs`` of the derived ``lhs > rhs`` (units of that condition).
-    rho_lower, rho_upper : dict of str to NumericForm
-        Bounds of the rho window keyed by condition (``"42"``; ``"41"``, ``"43"``), 1/s.
-    blocks : dict of str to NumericForm
-        ``"Q38"``, ``"P40_xe"``, ``"P40_s"`` -> arrays of shape ``broadcast + (2, 2)``.
-    sdot_coefficient : NumericForm
-        ``k (rho k'_F - k_I)``.
+    forms : dict of str to NumericForm
+        All forms, by the names above.
     """
 
-    conditions: dict[str, NumericForm]
-    slack: dict[str, NumericForm]
-    rho_lower: dict[str, NumericForm]
-    rho_upper: dict[str, NumericForm]
-    blocks: dict[str, NumericForm]
-    sdot_coefficient: NumericForm
+    forms: dict[str, NumericForm]
+
+    def __getitem__(self, name: str) -> NumericForm:
+        return self.forms[name]
+
+    def __iter__(self) -> Any:
+        return iter(self.forms)
+
+    def __len__(self) -> int:
+        return len(self.forms)
+
+    def _group(self, attr: str) -> dict[str, NumericForm]:
+        prefix = _GROUPS[attr]
+        return {k[len(prefix):]: f for k, f in self.forms.items() if k.startswith(prefix)}
+
+    @property
+    def conditions(self) -> dict[str, NumericForm]:
+        """``"41"``, ``"42"``, ``"43"`` -> bool array (the strict inequality holds)."""
+        return self._group("conditions")
+
+    @property
+    def slack(self) -> dict[str, NumericForm]:
+        """Same keys -> ``lhs - rhs`` of the derived ``lhs > rhs``."""
+        return self._group("slack")
+
+    @property
+    def rho_lower(self) -> dict[str, NumericForm]:
+        """Lower ends of the ρ window keyed by condition (``"42"``), 1/s."""
+        return self._group("rho_lower")
+
+    @property
+    def rho_upper(self) -> dict[str, NumericForm]:
+        """Upper ends of the ρ window keyed by condition (``"41"``, ``"43"``), 1/s."""
+        return self._group("rho_upper")
+
+    @property
+    def blocks(self) -> dict[str, NumericForm]:
+        """``"Q38"``, ``"P40_xe"``, ``"P40_s"`` -> arrays of shape ``broadcast + (2, 2)``."""
+        return self._group("blocks")
+
+    @property
+    def sdot_coefficient(self) -> NumericForm:
+        """``k (ρ k'_F − k_I)``."""
+        return self.forms["sdot_coefficient"]
 
 
 @functools.lru_cache(maxsize=1)
 def numeric_forms() -> NumericForms:
-    """Lambdify the derived conditions, rho window and blocks of :func:`derive`.
+    """Lambdify the conditions, ρ window, blocks and closed-loop objects of :func:`derive`.
 
     Returns
     -------
     NumericForms
         Cached. Every callable takes keyword arguments named as in :data:`SYMBOLS`
-        (``kp, kd, kf, ki, rho, lambda_max, lambda_min, phi, beta, k``; extras ignored)
-        and broadcasts over numpy arrays.
+        (``kp, kd, kf, ki, rho, lambda_max, lambda_min, phi, beta, k``) and
+        :data:`ARRAY_ARGUMENTS` (extras ignored) and broadcasts over numpy arrays.
 
     Examples
     --------
@@ -1144,13 +1267,26 @@ def numeric_forms() -> NumericForms:
     >>> nf = numeric_forms()
     >>> bool(nf.conditions["42"](rho=1.0, kf=0.5, ki=1.0))
     True
+    >>> nf["F0"].shape
+    (7, 7)
     """
     d = derive()
-    return NumericForms(
-        conditions={eq: NumericForm(f"condition ({eq})", r.lhs - r.rhs, "condition") for eq, r in d.conditions.items()},
-        slack={eq: NumericForm(f"slack of ({eq})", r.lhs - r.rhs) for eq, r in d.conditions.items()},
-        rho_lower={eq: NumericForm(f"rho lower bound ({eq})", b) for eq, b in d.rho_window.lower.items()},
-        rho_upper={eq: NumericForm(f"rho upper bound ({eq})", b) for eq, b in d.rho_window.upper.items()},
-        blocks={name: NumericForm(name, m, "matrix") for name, m in d.blocks.items()},
-        sdot_coefficient=NumericForm("sdot_n^2 coefficient", d.sdot_coefficient),
-    )
+    o = d.objects
+    forms: dict[str, NumericForm] = {}
+    for eq, r in d.conditions.items():
+        forms[f"condition {eq}"] = NumericForm(f"condition ({eq})", r.lhs - r.rhs, "condition")
+    for eq, r in d.conditions.items():
+        forms[f"slack {eq}"] = NumericForm(f"slack of ({eq})", r.lhs - r.rhs)
+    for eq, b in d.rho_window.lower.items():
+        forms[f"rho_lower {eq}"] = NumericForm(f"rho lower bound ({eq})", b)
+    for eq, b in d.rho_window.upper.items():
+        forms[f"rho_upper {eq}"] = NumericForm(f"rho upper bound ({eq})", b)
+    for name, m in d.blocks.items():
+        forms[f"block {name}"] = NumericForm(name, m, "matrix")
+    forms["sdot_coefficient"] = NumericForm("sdot_n^2 coefficient", d.sdot_coefficient)
+    forms["F0"] = NumericForm("F0, eq. (27) at xdot = 0", o["F0"], "matrix")
+    forms["P"] = NumericForm("P, eq. (30)", o["P"], "matrix")
+    forms["V"] = NumericForm("V, eq. (29)", o["V"])
+    forms["x_inf"] = NumericForm("x_inf, eq. (12)", o["x_inf"], "matrix")
+    forms["s_n"] = NumericForm("s_n, eq. (22)", o["s_n"])
+    return NumericForms(forms)

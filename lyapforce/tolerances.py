@@ -44,9 +44,13 @@ LINEAR_STABILITY_RTOL = 1e-9
 #: An inertia matrix counts as symmetric when |B - B^T| <= this * max |B| (``lyapforce.linear``).
 LINEAR_SYMMETRY_RTOL = 1e-12
 
-#: When bounds give no lambda_min, the inertia samples of ``lyapforce.linear`` use
-#: lambda_max times this fraction as the smallest eigenvalue of B.
-LINEAR_LAMBDA_MIN_FALLBACK_FRACTION = 1e-2
+#: When bounds give no lambda_min, every inertia box of (37) (linearised verdict, decay rate,
+#: polytopic SDP, sampled-data verdict) uses lambda_max times this fraction as the smallest
+#: eigenvalue of B (``lyapforce.closedloop.assumed_lambda_min`` says why).
+LAMBDA_MIN_FALLBACK_FRACTION = 1e-2
+
+#: The former name of ``LAMBDA_MIN_FALLBACK_FRACTION`` (kept for callers that import it).
+LINEAR_LAMBDA_MIN_FALLBACK_FRACTION = LAMBDA_MIN_FALLBACK_FRACTION
 
 #: An SDP Lyapunov certificate is accepted when, re-checked in numpy, P's smallest
 #: eigenvalue and -(F^T P + P F + 2 alpha P)'s smallest eigenvalue both exceed this fraction
