@@ -147,10 +147,7 @@ def stiffness_range(stiffness: StiffnessLike) -> StiffnessRange:
 
 # --------------------------------------------------------------------------- inertia box (37)
 #: What an output says when it relied on :func:`assumed_lambda_min`.
-LAMBDA_MIN_ASSUMED_NOTE = (
-    f"λ_m not given: assumed {LAMBDA_MIN_FALLBACK_FRACTION:.0%} of λ_M "
-    "(give lambda_min to sample the true inertia range)"
-)
+LAMBDA_MIN_ASSUMED_NOTE = f"λ_m not given: {LAMBDA_MIN_FALLBACK_FRACTION:.0%} of λ_M assumed"
 
 
 class InertiaRange(NamedTuple):

@@ -226,33 +226,9 @@ def isotropic_stable(
 
 
 # --------------------------------------------------------------------------- certified
-def paper_certified(
-    kp: Any, kd: Any, kf: Any, ki: Any, lambda_max: float, phi: float
-) -> np.ndarray:
-    """Whether some ρ satisfies (41)–(43) (with the erratum ``k_P > ρ²λ_M``), vectorised.
-
-    The conditions hold for some ρ > 0 iff the window
-
-    .. math:: \\frac{k_I}{1 + k_F} < \\rho <
-        \\min\\Big(\\frac{k_D}{\\lambda_M + \\Phi/2 + k_D^2/(4 k_P)}, \\sqrt{k_P/\\lambda_M}\\Big)
-
-    is non-empty: :func:`lyapforce.closedloop.window_nonempty`, the window ends lambdified
-    from the derivation.
-
-    Parameters
-    ----------
-    kp, kd, kf, ki : array_like
-        Gains (broadcast together).
-    lambda_max : float
-        λ_M, kg.
-    phi : float
-        Φ of (28), kg. ``phi = 0`` gives the certificate of the linearised loop.
-
-    Returns
-    -------
-    ndarray of bool
-    """
-    return window_nonempty(kp, kd, kf, ki, lambda_max, phi)
+#: Whether some ρ satisfies (41)–(43) (with the erratum ``k_P > ρ²λ_M``), vectorised: the
+#: window of :func:`lyapforce.closedloop.window_nonempty`, lambdified from the derivation.
+paper_certified = window_nonempty
 
 
 # --------------------------------------------------------------------------- general B

@@ -10,6 +10,7 @@ import math
 
 import typer
 
+from ..closedloop import LAMBDA_MIN_ASSUMED_NOTE
 from ..conditions import CheckResult, check
 from ..spec import Gains, PlantBounds, to_dict
 from ._common import emit_json, fail, guarded
@@ -179,7 +180,7 @@ def render_linearized(lin) -> str:  # noqa: ANN001 - LinearizedVerdict or None
         "for anisotropic B)"
     )
     if lin.lambda_min_assumed:
-        text += "\n  λ_m was not given: a fallback fraction of λ_M was used."
+        text += f"\n  {LAMBDA_MIN_ASSUMED_NOTE} (give --lambda-min for the true inertia range)."
     return text
 
 
