@@ -2,8 +2,10 @@
 
 Everything here is numpy. The closed forms — the ρ window, the slack of each condition and
 the 2×2 blocks behind (38) and (40) — are **not typed in**: they are the lambdified results
-of :func:`lyapforce.symbolic.numeric_forms`, i.e. of the sympy derivation. What this module
-adds is the choice of ρ, the margins, and the numeric certificate.
+of :func:`lyapforce.symbolic.numeric_forms`, i.e. of the sympy derivation; the window ends,
+the stiffness range, the rule for a missing λ_m, the inertia samples and F₀ (for the decay
+rate) are those of :mod:`lyapforce.closedloop`. What this module adds is the choice of ρ, the
+margins, and the numeric certificate.
 
 The conditions, as the symbolic module derives them (with the two errata of the print:
 ``ρ² λ_M`` in (43), ``ṡ_n²`` in (36)/(38))::

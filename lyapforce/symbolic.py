@@ -1219,27 +1219,27 @@ class NumericForms(Mapping[str, NumericForm]):
         prefix = _GROUPS[attr]
         return {k[len(prefix):]: f for k, f in self.forms.items() if k.startswith(prefix)}
 
-    @property
+    @functools.cached_property
     def conditions(self) -> dict[str, NumericForm]:
         """``"41"``, ``"42"``, ``"43"`` -> bool array (the strict inequality holds)."""
         return self._group("conditions")
 
-    @property
+    @functools.cached_property
     def slack(self) -> dict[str, NumericForm]:
         """Same keys -> ``lhs - rhs`` of the derived ``lhs > rhs``."""
         return self._group("slack")
 
-    @property
+    @functools.cached_property
     def rho_lower(self) -> dict[str, NumericForm]:
         """Lower ends of the ρ window keyed by condition (``"42"``), 1/s."""
         return self._group("rho_lower")
 
-    @property
+    @functools.cached_property
     def rho_upper(self) -> dict[str, NumericForm]:
         """Upper ends of the ρ window keyed by condition (``"41"``, ``"43"``), 1/s."""
         return self._group("rho_upper")
 
-    @property
+    @functools.cached_property
     def blocks(self) -> dict[str, NumericForm]:
         """``"Q38"``, ``"P40_xe"``, ``"P40_s"`` -> arrays of shape ``broadcast + (2, 2)``."""
         return self._group("blocks")
