@@ -1103,8 +1103,8 @@ class NumericForm:
 
     Keywords are the names of :data:`SYMBOLS` (scalars), of :data:`ARRAY_ARGUMENTS` (arrays
     whose trailing axes have the stated shape) and of :data:`STATE_SCALARS`; extra keywords
-    are ignored; leading axes broadcast. The expression is lambdified once, as one function
-    of all its entries (common subexpressions eliminated).
+    are ignored; leading axes broadcast. The expression is lambdified once, on the first
+    call, as one function of all its entries (common subexpressions eliminated).
 
     Parameters
     ----------
@@ -1133,7 +1133,16 @@ class NumericForm:
         self.shape: tuple[int, ...] = ()
         if isinstance(expr, sp.MatrixBase):  # a column vector gives shape (rows,)
             self.shape = (expr.rows,) if expr.cols == 1 else tuple(expr.shape)
-        self._fn = sp.lambdify(syms, entries, modules="numpy", cse=True)
+        self._syms, self._entries = syms, entries
+        self._compiled: Any = None
+
+    @property
+    def _fn(self) -> Any:
+        """The lambdified function, built on first use (once): a process that never evaluates
+        a form does not pay for lambdifying it."""
+        if self._compiled is None:
+            self._compiled = sp.lambdify(self._syms, self._entries, modules="numpy", cse=True)
+        return self._compiled
 
     def __repr__(self) -> str:
         return f"NumericForm({self.name!r}, args={self.args}, kind={self.kind!r})"
