@@ -140,17 +140,17 @@ def worst_case_value(
         V̄, J.
     """
     a, b = np.broadcast_arrays(np.asarray(error, dtype=float), np.asarray(speed, dtype=float))
-    lM = bounds.lambda_max
-    k = float(stiffness)
-    v = (
-        0.5 * lM * b**2
-        + rho * lM * a * b
-        + 0.5 * gains.kp * a**2
-        + 0.5 * k * rho * gains.ki * sigma**2
+    # The maximiser, in the module docstring's order: B = λ_M I, e along n (along the plane
+    # when tangential), ẋ against e, s_n with the sign that adds its cross term; then V is
+    # P (30) evaluated there, not a retyped expansion.
+    n = np.array([0.0, 0.0, 1.0])
+    d = np.array([1.0, 0.0, 0.0]) if tangential else n
+    z = np.concatenate(
+        [-b[..., None] * d, a[..., None] * d, np.full(a.shape + (1,), abs(float(sigma)))], axis=-1
     )
-    if not tangential:
-        v = v + 0.5 * k * (2.0 * gains.ki * abs(sigma) * a + (1.0 + gains.kf) * a**2)
-    return v
+    return np.asarray(
+        lyapunov_value(gains, float(bounds.lambda_max), float(stiffness), float(rho), z, n), dtype=float
+    )
 
 
 def initial_integral_state(
@@ -241,16 +241,21 @@ def _largest_error(
     *,
     tangential: bool = False,
 ) -> float:
-    """Largest a with V̄(a, speed) <= c at every k (V̄ is a quadratic in a)."""
-    lM = bounds.lambda_max
+    """Largest a with V̄(a, speed) <= c at every k (V̄ is a quadratic in a).
+
+    The coefficients of ``V̄(a) = A a² + B a + C₀`` are read off :func:`worst_case_value` at
+    a = 0, 1, 2 m (exact for a quadratic up to rounding).
+    """
     best = np.inf
     for k, s in zip(ks, sigmas, strict=True):
-        A = 0.5 * gains.kp + (0.0 if tangential else 0.5 * k * (1.0 + gains.kf))
-        Bc = rho * lM * speed + (0.0 if tangential else k * gains.ki * abs(s))
-        C = 0.5 * lM * speed**2 + 0.5 * k * rho * gains.ki * s**2 - c
+        v0, v1, v2 = worst_case_value(gains, bounds, k, rho, np.array([0.0, 1.0, 2.0]), speed, s,
+                                      tangential=tangential)
+        A = 0.5 * (v2 - 2.0 * v1 + v0)
+        Bc = 0.5 * (4.0 * v1 - v2 - 3.0 * v0)
+        C = v0 - c
         if C > 0:
             return 0.0
-        a = (-Bc + np.sqrt(Bc**2 - 4 * A * C)) / (2 * A)
+        a = (-Bc + np.sqrt(max(Bc**2 - 4 * A * C, 0.0))) / (2 * A)
         best = min(best, float(a))
     return float(best)
 
@@ -343,11 +348,11 @@ def region_of_attraction(
     c = level_set_bound(gains, bounds, em, r_best)
     a0 = _largest_error(gains, bounds, ks, sig, r_best, c, 0.0)
     a0t = _largest_error(gains, bounds, ks, sig, r_best, c, 0.0, tangential=True)
-    lM = bounds.lambda_max
-    b_max = min(
-        float(np.sqrt(max(c - 0.5 * k * r_best * gains.ki * s**2, 0.0) / (0.5 * lM)))
-        for k, s in zip(ks, sig, strict=True)
-    )
+    # V̄(0, b) = ½ λ_M b² + V̄(0, 0): the largest speed at e(0) = 0 for every k
+    b_max = np.inf
+    for k, s in zip(ks, sig, strict=True):
+        w0, w1 = worst_case_value(gains, bounds, k, r_best, 0.0, np.array([0.0, 1.0]), s)
+        b_max = min(b_max, float(np.sqrt(max(c - w0, 0.0) / (w1 - w0))))
     speeds = np.linspace(0.0, b_max, max(int(n_curve), 2))
     curve = tuple(
         (float(b), _largest_error(gains, bounds, ks, sig, r_best, c, float(b))) for b in speeds
@@ -363,6 +368,6 @@ def region_of_attraction(
         tradeoff=curve,
         sigma=tuple(float(s) for s in sig),
         stiffness_grid=tuple(float(k) for k in ks),
-        lambda_range=(bounds.lambda_min, lM),
+        lambda_range=(bounds.lambda_min, bounds.lambda_max),
         phi=float(bounds.phi),
     )
