@@ -59,6 +59,7 @@ __all__ = [
     "lyapunov_values",
     "equilibrium",
     "integral_state",
+    "equilibrium_integral",
     "rho_window_ends",
     "rho_window",
     "window_nonempty",
@@ -557,6 +558,35 @@ def integral_state(
     s = forms()["s_n"](kp=gains.kp, ki=gains.ki, w=force_integral, n=unit_normal(n), x0=x0, k=k,
                        x_d=x_d, f_dn=f_dn)
     return float(s) if s.ndim == 0 else s
+
+
+def equilibrium_integral(gains: Gains, *, n: Any, x0: Any, k: float, x_d: Any, f_dn: float) -> np.ndarray:
+    r"""The force integral ``w∞ = n ω∞`` of (16) at the equilibrium (12), N·s.
+
+    .. math:: \omega_\infty = \frac{k_P}{k_I k}\big(f_{dn} + k\, n^T (x_0 - x_d)\big),
+
+    where ``s_n`` of (22) is zero (:func:`integral_state` of it vanishes).
+
+    Parameters
+    ----------
+    gains : Gains
+        Controller gains (k_P, k_I).
+    n, x0 : (3,) arrays
+        The plane (unit normal, point), m.
+    k : float
+        Stiffness, N/m.
+    x_d : (3,) array
+        Position set point, m.
+    f_dn : float
+        Desired normal force, N.
+
+    Returns
+    -------
+    (3,) ndarray
+    """
+    nv = unit_normal(n)
+    om = forms()["omega_inf"](kp=gains.kp, ki=gains.ki, n=nv, x0=x0, k=k, x_d=x_d, f_dn=f_dn)
+    return np.asarray(om)[..., None] * nv
 
 
 def lyapunov_values(

@@ -45,7 +45,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from . import tolerances as tol
-from .closedloop import equilibrium, lyapunov_values
+from .closedloop import equilibrium, equilibrium_integral, lyapunov_values
 from .errors import LyapforceError, SimulationError, SpecError
 from .spec import Gains, PlantBounds, Problem, RobotSpec, to_dict
 
@@ -499,7 +499,7 @@ def _initial_conditions(
         # At the exact equilibrium (12) with the integral at its equilibrium value, then
         # x_d steps along the plane at a third of the run.
         x_start, _ = equilibrium(n, x0, k, x_d, f_dn)
-        integral0 = n * (gains.kp / (gains.ki * k) * (f_dn + k * n @ (x0 - x_d)))
+        integral0 = equilibrium_integral(gains, n=n, x0=x0, k=k, x_d=x_d, f_dn=f_dn)
         x_d1, t_switch = x_d + setpoint_step * p1, duration / 3.0
     else:  # pragma: no cover - validated by the caller
         raise SpecError("scenario", f"unknown scenario {scenario!r}.")

@@ -1206,6 +1206,7 @@ class NumericForms(Mapping[str, NumericForm]):
     * ``"V"``: ``V = ½ zᵀ P z`` of (29) (= (39) with ``ṡ_n = nᵀe``), in ``xdot``, ``e``, ``s_n``.
     * ``"x_inf"``: the equilibrium (12), in ``n``, ``x0``, ``x_d``, ``f_dn``, ``k``.
     * ``"s_n"``: the integral coordinate of (22) from the force integral ``w`` (19), (22).
+    * ``"omega_inf"``: ω∞, the force integral ``w = n ω`` at the equilibrium (12), N·s.
 
     Attributes
     ----------
@@ -1298,4 +1299,5 @@ def numeric_forms() -> NumericForms:
     forms["V"] = NumericForm("V, eq. (29)", o["V"])
     forms["x_inf"] = NumericForm("x_inf, eq. (12)", o["x_inf"], "matrix")
     forms["s_n"] = NumericForm("s_n, eq. (22)", o["s_n"])
+    forms["omega_inf"] = NumericForm("omega_inf, the force integral at the equilibrium (12)", o["omega_inf"])
     return NumericForms(forms)

@@ -115,13 +115,18 @@ def test_V_is_eq29_and_the_quadratic_form_of_P(points):
         _close(np.array(got), np.array(0.5 * z @ P @ z))
 
 
-def test_x_inf_and_s_n_are_eqs12_and_22(points):
+def test_x_inf_s_n_and_the_equilibrium_integral_are_eqs12_and_22(points):
     for p in points:
         x_inf, f_inf = closedloop.equilibrium(p["n"], p["x0"], p["k"], p["x_d"], p["f_dn"])
         _close(x_inf, _sym(D.objects["x_inf"], p).reshape(3))
         np.testing.assert_allclose(f_inf, p["f_dn"] * p["n"], rtol=1e-15)
         s = closedloop.integral_state(p["gains"], p["w"], n=p["n"], x0=p["x0"], k=p["k"], x_d=p["x_d"], f_dn=p["f_dn"])
         _close(np.array(s), _sym(D.objects["s_n"], p))
+        w_inf = closedloop.equilibrium_integral(p["gains"], n=p["n"], x0=p["x0"], k=p["k"], x_d=p["x_d"], f_dn=p["f_dn"])
+        _close(w_inf, p["n"] * float(_sym(D.objects["omega_inf"], p)))
+        # at the equilibrium integral, s_n of (22) vanishes
+        s_inf = closedloop.integral_state(p["gains"], w_inf, n=p["n"], x0=p["x0"], k=p["k"], x_d=p["x_d"], f_dn=p["f_dn"])
+        assert abs(s_inf) <= SYMBOLIC_NUMERIC_RTOL * float(np.abs(w_inf).max()) / p["k"]
 
 
 def test_rho_window_and_slacks_are_41_to_43(points):
