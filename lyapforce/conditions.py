@@ -37,7 +37,7 @@ Units: k_P N/m, k_D N·s/m, k_F 1, k_I 1/s, ρ 1/s, λ and Φ kg, k N/m.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -52,7 +52,7 @@ from .closedloop import (
     stiffness_range,
 )
 from .errors import SpecError
-from .spec import Environment, Gains, PlantBounds
+from .spec import Gains, PlantBounds
 from .tolerances import CERTIFICATE_EIG_RTOL
 
 __all__ = [
@@ -82,7 +82,7 @@ EQUATIONS: tuple[str, ...] = ("41", "42", "43")
 #: A stiffness range as :data:`lyapforce.closedloop.StiffnessLike` (a
 #: :class:`~lyapforce.closedloop.StiffnessRange`, an :class:`~lyapforce.spec.Environment`, a
 #: pair ``(k_min, k_max)`` in N/m or one value), or ``None`` (per unit stiffness).
-StiffnessLike = StiffnessRange | Environment | tuple[float, float] | Sequence[float] | float | None
+StiffnessLike = closedloop.StiffnessLike | None
 
 
 # --------------------------------------------------------------------------- the symbolic forms
