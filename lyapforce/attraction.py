@@ -58,8 +58,9 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize_scalar
 
+from . import closedloop
+from .closedloop import StiffnessLike, lyapunov_matrix, lyapunov_value, rho_window, stiffness_range
 from .errors import InfeasibleError, SpecError
-from .linear import StiffnessLike, _normal, stiffness_range
 from .spec import Environment, Gains, PlantBounds, Task
 from .tolerances import ATTRACTION_RHO_EDGE
 
@@ -75,94 +76,8 @@ __all__ = [
 ]
 
 
-def rho_window(gains: Gains, bounds: PlantBounds) -> tuple[float, float] | None:
-    """The open interval of ρ satisfying (41)–(43) (erratum ``k_P > ρ²λ_M``), 1/s.
-
-    Parameters
-    ----------
-    gains : Gains
-        Controller gains.
-    bounds : PlantBounds
-        λ_M and Φ (kg), Φ valid over ``||e|| <= e_max``.
-
-    Returns
-    -------
-    (float, float) or None
-        ``(k_I/(1 + k_F), min(k_D/(λ_M + Φ/2 + k_D²/(4k_P)), sqrt(k_P/λ_M)))``, or None if
-        empty.
-    """
-    lo = gains.ki / (1.0 + gains.kf)
-    hi41 = gains.kd / (bounds.lambda_max + bounds.phi / 2.0 + gains.kd**2 / (4.0 * gains.kp))
-    hi43 = float(np.sqrt(gains.kp / bounds.lambda_max))
-    hi = min(hi41, hi43)
-    return (float(lo), float(hi)) if lo < hi else None
-
-
-def lyapunov_matrix(
-    gains: Gains, B: Any, stiffness: float, rho: float, normal: Any = (0.0, 0.0, 1.0)
-) -> np.ndarray:
-    """The paper's Lyapunov matrix P, eq. (30), on ``z = (ẋ, e, s_n)``.
-
-    Parameters
-    ----------
-    gains : Gains
-        Controller gains.
-    B : float or (3, 3) array
-        Inertia B(x), kg.
-    stiffness : float
-        k, N/m.
-    rho : float
-        ρ, 1/s.
-    normal : (3,) array
-        Unit normal n.
-
-    Returns
-    -------
-    (7, 7) ndarray
-        ``P`` with ``V = ½ zᵀ P z`` (29).
-    """
-    Bm = np.asarray(B, dtype=float)
-    Bm = float(Bm) * np.eye(3) if Bm.ndim == 0 else Bm
-    n = _normal(normal, 1.0)
-    k = float(stiffness)
-    P = np.zeros((7, 7))
-    P[:3, :3] = Bm
-    P[:3, 3:6] = -rho * Bm
-    P[3:6, :3] = -rho * Bm
-    P[3:6, 3:6] = gains.kp * np.eye(3) + (1.0 + gains.kf) * k * np.outer(n, n)
-    P[3:6, 6] = gains.ki * k * n
-    P[6, 3:6] = gains.ki * k * n
-    P[6, 6] = rho * gains.ki * k
-    return P
-
-
-def lyapunov_value(
-    gains: Gains, B: Any, stiffness: float, rho: float, z: Any, normal: Any = (0.0, 0.0, 1.0)
-) -> float:
-    """``V = ½ zᵀ P z``, eqs. (29)–(30).
-
-    Parameters
-    ----------
-    gains : Gains
-        Controller gains.
-    B : float or (3, 3) array
-        Inertia at the current x, kg.
-    stiffness : float
-        k, N/m.
-    rho : float
-        ρ, 1/s.
-    z : (7,) array
-        ``(ẋ, e, s_n)``: m/s, m, m·s.
-    normal : (3,) array
-        Unit normal n.
-
-    Returns
-    -------
-    float
-        V, J.
-    """
-    zz = np.asarray(z, dtype=float).reshape(7)
-    return float(0.5 * zz @ lyapunov_matrix(gains, B, stiffness, rho, normal) @ zz)
+# rho_window (41)-(43), lyapunov_matrix P (30) and lyapunov_value V (29) are those of
+# lyapforce.closedloop (lambdified from lyapforce.symbolic), re-exported under their old names.
 
 
 def level_set_bound(gains: Gains, bounds: PlantBounds, e_max: float, rho: float) -> float:
@@ -184,7 +99,9 @@ def level_set_bound(gains: Gains, bounds: PlantBounds, e_max: float, rho: float)
     float
         c*, J (negative when (43) fails at this ρ: then no level set works).
     """
-    return 0.5 * (gains.kp - rho**2 * bounds.lambda_max) * float(e_max) ** 2
+    # k_P − ρ² λ_M is the slack of (43) at this ρ (the Schur complement of (40), block 1)
+    slack43 = closedloop.forms().slack["43"](kp=gains.kp, rho=float(rho), lambda_max=bounds.lambda_max)
+    return 0.5 * float(slack43) * float(e_max) ** 2
 
 
 def worst_case_value(
@@ -223,17 +140,17 @@ def worst_case_value(
         V̄, J.
     """
     a, b = np.broadcast_arrays(np.asarray(error, dtype=float), np.asarray(speed, dtype=float))
-    lM = bounds.lambda_max
-    k = float(stiffness)
-    v = (
-        0.5 * lM * b**2
-        + rho * lM * a * b
-        + 0.5 * gains.kp * a**2
-        + 0.5 * k * rho * gains.ki * sigma**2
+    # The maximiser, in the module docstring's order: B = λ_M I, e along n (along the plane
+    # when tangential), ẋ against e, s_n with the sign that adds its cross term; then V is
+    # P (30) evaluated there, not a retyped expansion.
+    n = np.array([0.0, 0.0, 1.0])
+    d = np.array([1.0, 0.0, 0.0]) if tangential else n
+    z = np.concatenate(
+        [-b[..., None] * d, a[..., None] * d, np.full(a.shape + (1,), abs(float(sigma)))], axis=-1
     )
-    if not tangential:
-        v = v + 0.5 * k * (2.0 * gains.ki * abs(sigma) * a + (1.0 + gains.kf) * a**2)
-    return v
+    return np.asarray(
+        lyapunov_value(gains, float(bounds.lambda_max), float(stiffness), float(rho), z, n), dtype=float
+    )
 
 
 def initial_integral_state(
@@ -241,7 +158,8 @@ def initial_integral_state(
 ) -> float:
     """``s_n(0)`` when the force integral of (16) starts at zero, m·s.
 
-    From (18)–(22): ``s_n = ∫₀ᵗ nᵀe dτ − k_P nᵀ(x∞ − x_d)/(k_I k)``, with x∞ of (12).
+    From (18)–(22): ``s_n = ∫₀ᵗ nᵀe dτ − k_P nᵀ(x∞ − x_d)/(k_I k)``, with x∞ of (12):
+    :func:`lyapforce.closedloop.integral_state` with a zero force integral.
 
     Parameters
     ----------
@@ -260,10 +178,9 @@ def initial_integral_state(
         σ = s_n(0).
     """
     k = float(environment.stiffness if stiffness is None else stiffness)
-    n = environment.n
-    # nᵀ(x∞ − x_d) = f_dn/k + nᵀ(x0 − x_d), eq. (12)
-    offset = task.force / k + float(n @ (environment.x0 - np.asarray(task.position)))
-    return -gains.kp * offset / (gains.ki * k)
+    return closedloop.integral_state(
+        gains, np.zeros(3), n=environment.n, x0=environment.x0, k=k, x_d=task.position, f_dn=task.force
+    )
 
 
 @dataclass(frozen=True)
@@ -324,16 +241,21 @@ def _largest_error(
     *,
     tangential: bool = False,
 ) -> float:
-    """Largest a with V̄(a, speed) <= c at every k (V̄ is a quadratic in a)."""
-    lM = bounds.lambda_max
+    """Largest a with V̄(a, speed) <= c at every k (V̄ is a quadratic in a).
+
+    The coefficients of ``V̄(a) = A a² + B a + C₀`` are read off :func:`worst_case_value` at
+    a = 0, 1, 2 m (exact for a quadratic up to rounding).
+    """
     best = np.inf
     for k, s in zip(ks, sigmas, strict=True):
-        A = 0.5 * gains.kp + (0.0 if tangential else 0.5 * k * (1.0 + gains.kf))
-        Bc = rho * lM * speed + (0.0 if tangential else k * gains.ki * abs(s))
-        C = 0.5 * lM * speed**2 + 0.5 * k * rho * gains.ki * s**2 - c
+        v0, v1, v2 = worst_case_value(gains, bounds, k, rho, np.array([0.0, 1.0, 2.0]), speed, s,
+                                      tangential=tangential)
+        A = 0.5 * (v2 - 2.0 * v1 + v0)
+        Bc = 0.5 * (4.0 * v1 - v2 - 3.0 * v0)
+        C = v0 - c
         if C > 0:
             return 0.0
-        a = (-Bc + np.sqrt(Bc**2 - 4 * A * C)) / (2 * A)
+        a = (-Bc + np.sqrt(max(Bc**2 - 4 * A * C, 0.0))) / (2 * A)
         best = min(best, float(a))
     return float(best)
 
@@ -426,11 +348,11 @@ def region_of_attraction(
     c = level_set_bound(gains, bounds, em, r_best)
     a0 = _largest_error(gains, bounds, ks, sig, r_best, c, 0.0)
     a0t = _largest_error(gains, bounds, ks, sig, r_best, c, 0.0, tangential=True)
-    lM = bounds.lambda_max
-    b_max = min(
-        float(np.sqrt(max(c - 0.5 * k * r_best * gains.ki * s**2, 0.0) / (0.5 * lM)))
-        for k, s in zip(ks, sig, strict=True)
-    )
+    # V̄(0, b) = ½ λ_M b² + V̄(0, 0): the largest speed at e(0) = 0 for every k
+    b_max = np.inf
+    for k, s in zip(ks, sig, strict=True):
+        w0, w1 = worst_case_value(gains, bounds, k, r_best, 0.0, np.array([0.0, 1.0]), s)
+        b_max = min(b_max, float(np.sqrt(max(c - w0, 0.0) / (w1 - w0))))
     speeds = np.linspace(0.0, b_max, max(int(n_curve), 2))
     curve = tuple(
         (float(b), _largest_error(gains, bounds, ks, sig, r_best, c, float(b))) for b in speeds
@@ -446,6 +368,6 @@ def region_of_attraction(
         tradeoff=curve,
         sigma=tuple(float(s) for s in sig),
         stiffness_grid=tuple(float(k) for k in ks),
-        lambda_range=(bounds.lambda_min, lM),
+        lambda_range=(bounds.lambda_min, bounds.lambda_max),
         phi=float(bounds.phi),
     )
