@@ -52,6 +52,7 @@ __all__ = [
     "CONTROLLERS",
     "SCENARIOS",
     "INTEGRATORS",
+    "ENGINES",
     "RobotLike",
     "SensorModel",
     "SimulationMetrics",
@@ -73,6 +74,9 @@ CONTROLLERS = ("paper", "full")
 SCENARIOS = ("contact", "unplanned", "setpoint")
 #: Fixed-step integrators of the plant.
 INTEGRATORS = ("rk4", "semi-implicit")
+#: Simulation engines: the compiled core (:mod:`lyapforce._fastsim`) when it covers the
+#: robot ("auto"), always it ("compiled"), or the Python loop around the robot's methods.
+ENGINES = ("auto", "compiled", "python")
 
 #: Integration step of continuous-time runs (``sample_period = 0``) when none is given, s.
 DEFAULT_CONTINUOUS_STEP = 5.0e-4
@@ -244,6 +248,8 @@ class SimulationSummary:
         Wall-clock time of the integration loop, s.
     metrics : SimulationMetrics
         Outcomes.
+    engine : str
+        Which loop ran: ``"compiled"`` (:mod:`lyapforce._fastsim`) or ``"python"``.
     """
 
     scenario: str
@@ -266,6 +272,7 @@ class SimulationSummary:
     integrator: str
     wall_time: float
     metrics: SimulationMetrics
+    engine: str = "python"
 
 
 @dataclass(frozen=True, eq=False)
@@ -679,6 +686,7 @@ def simulate(
     setpoint_step: float = 0.05,
     q_guess: Array | None = None,
     compute_lyapunov: bool = True,
+    engine: str = "auto",
 ) -> SimulationResult:
     """Simulate the arm of ``problem`` under a force/position controller.
 
@@ -728,6 +736,11 @@ def simulate(
         Initial guess for the inverse kinematics of the start.
     compute_lyapunov : bool
         Evaluate V(t) (needs ``rho``).
+    engine : {"auto", "compiled", "python"}
+        ``"compiled"``: the numba loop of :mod:`lyapforce._fastsim` (Pinocchio arms with
+        revolute/prismatic joints and the point model; the same trajectories as the Python
+        loop to rounding); ``"python"``: the reference loop around the robot's methods;
+        ``"auto"``: compiled when it covers the robot. ``summary.engine`` says which ran.
 
     Returns
     -------
@@ -736,7 +749,8 @@ def simulate(
     Raises
     ------
     SpecError
-        For an unknown controller, scenario or integrator, or bad settings.
+        For an unknown controller, scenario, integrator or engine, bad settings, or
+        ``engine="compiled"`` for a robot the compiled core does not cover.
     SimulationError
         If the start configuration cannot be reached.
     """
@@ -746,6 +760,8 @@ def simulate(
         raise SpecError("scenario", f"unknown scenario {scenario!r}; choose one of {', '.join(SCENARIOS)}.")
     if integrator not in INTEGRATORS:
         raise SpecError("integrator", f"unknown integrator {integrator!r}; choose one of {', '.join(INTEGRATORS)}.")
+    if engine not in ENGINES:
+        raise SpecError("engine", f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}.")
     if rho is not None and not (math.isfinite(rho) and rho > 0):
         raise SpecError("rho", f"must be a positive number (1/s), got {rho!r}.")
     sim = problem.simulation
@@ -793,8 +809,14 @@ def simulate(
                 raise SpecError("desired_mass", f"must be > 0 kg, got {desired_mass!r}.")
 
     law = _make_law(robot, controller, gains, f_d, m_d)
+    engine = _engine_for(engine, robot)
     t0 = time.perf_counter()
-    if T > 0:
+    if engine == "compiled":
+        rec = _run_compiled(
+            robot, controller, gains, m_d, setup, n=n, x0=x0, k=k, f_d=f_d, x_inf=x_inf, T=T,
+            h=h, substeps=int(substeps), duration=duration, integrator=integrator, sensor=sensor,
+        )
+    elif T > 0:
         rec = _run_digital(
             robot, law, setup, n=n, x0=x0, k=k, f_d=f_d, x_inf=x_inf, T=T,
             substeps=int(substeps), duration=duration, integrator=integrator, sensor=sensor,
@@ -808,7 +830,7 @@ def simulate(
     return _assemble(
         robot, problem, rec, gains=gains, rho=rho, controller=controller, scenario=scenario,
         n=n, x0=x0, k=k, f_dn=f_dn, x_inf=x_inf, f_inf=f_inf, T=T, h=h, integrator=integrator,
-        wall=wall, t_event=setup.t_switch, compute_lyapunov=compute_lyapunov,
+        wall=wall, t_event=setup.t_switch, compute_lyapunov=compute_lyapunov, engine=engine,
     )
 
 
@@ -1057,6 +1079,56 @@ def _run_continuous(
     return rec
 
 
+def _engine_for(engine: str, robot: RobotLike) -> str:
+    """The engine a run uses: ``engine``, or for "auto" the compiled core when it covers ``robot``."""
+    if engine == "python":
+        return engine
+    from ._fastsim import unsupported_reason
+
+    reason = unsupported_reason(robot)
+    if reason is None:
+        return "compiled"
+    if engine == "compiled":
+        raise SpecError("engine", f"{reason}; use engine = 'python' (or 'auto').")
+    return "python"
+
+
+def _run_compiled(
+    robot: RobotLike, controller: str, gains: Gains, m_d: float | None, setup: _Setup, *, n: Array,
+    x0: Array, k: float, f_d: Array, x_inf: Array, T: float, h: float, substeps: int,
+    duration: float, integrator: str, sensor: SensorModel,
+) -> _Record:
+    """The loop of :func:`_run_digital` (T > 0) or :func:`_run_continuous`, compiled."""
+    from . import _fastsim
+
+    model = _fastsim.export_model(robot)
+    common = dict(controller=controller, gains=gains, m_d=m_d, q0=setup.q0, qd0=setup.qd0,
+                  integral0=setup.integral0, x_d0=setup.x_d0, x_d1=setup.x_d1, n=n, x0=x0, k=k,
+                  f_d=f_d, x_inf=x_inf, integrator=integrator, r2=tol.DIVERGENCE_DISTANCE**2,
+                  v2max=tol.DIVERGENCE_SPEED**2)
+    if T > 0:
+        steps = int(round(duration / T))
+        i_switch = int(math.ceil(setup.t_switch / T - 1e-9)) if setup.t_switch > 0 else 0
+        noise = None
+        if sensor.noise_std > 0:
+            noise = np.random.default_rng(sensor.seed).normal(0.0, sensor.noise_std, size=(steps + 1, 3))
+        tf = sensor.filter_time_constant
+        fr = _fastsim.run_digital(
+            model, i_switch=i_switch, T=T, substeps=substeps, steps=steps, noise=noise,
+            alpha=1.0 - math.exp(-T / tf) if tf > 0 else 1.0, **common,
+        )
+    else:
+        fr = _fastsim.run_continuous(
+            model, t_switch=setup.t_switch, h=h, steps=int(round(duration / h)), **common
+        )
+    rec = _Record(t=fr.t.tolist(), q=fr.q, qd=fr.qd, x=fr.x, J=fr.J, xdot=fr.xdot, f=fr.f,
+                  fm=fr.f_measured, tau=fr.tau, integral=fr.force_integral, xd=fr.x_d)
+    if fr.t_diverged is not None:
+        rec.diverged = _divergence(fr.x_diverged, fr.xdot_diverged, x_inf)
+        rec.t_diverged = fr.t_diverged
+    return rec
+
+
 def _operational_inertia(robot: RobotLike, q: Array, J: Array) -> Array:
     """B = J^{-T} B_Q J^{-1}, eq. (3a), for a stack of configurations."""
     M = np.stack([robot.mass_matrix(qi) for qi in q])
@@ -1069,7 +1141,7 @@ def _assemble(
     robot: RobotLike, problem: Problem, rec: _Record, *, gains: Gains, rho: float | None,
     controller: str, scenario: str, n: Array, x0: Array, k: float, f_dn: float, x_inf: Array,
     f_inf: Array, T: float, h: float, integrator: str, wall: float, t_event: float,
-    compute_lyapunov: bool,
+    compute_lyapunov: bool, engine: str = "python",
 ) -> SimulationResult:
     if not rec.t:
         raise SimulationError(
@@ -1163,6 +1235,7 @@ def _assemble(
         integrator=integrator,
         wall_time=wall,
         metrics=metrics,
+        engine=engine,
     )
     return SimulationResult(
         t=t, q=q, qd=qd, x=x, xdot=xdot, f=f, f_measured=fm, u=u, tau=tau,

@@ -1,0 +1,860 @@
+r"""Compiled simulation core: the closed loop of :mod:`lyapforce.simulate` in one numba loop.
+
+The plant is the joint-space model (1) of a chain of revolute and prismatic joints,
+
+.. math::
+
+    B_Q(q)\ddot q + C_Q(q, \dot q)\dot q + g_Q(q) = \tau - J^T(q) f, \qquad
+    f = k \max(0, n^T(x - x_0))\, n ,
+
+built from the Pinocchio model's own parameters (joint placements, axes, link inertias,
+armature, gravity), exported once by :func:`export_model`; or the analytic point model
+(:class:`lyapforce.robots.PointRobot`, ``B = diag(b(x))``, ``J = I``). Pinocchio stays the
+source of truth: ``tests/test_fastsim.py`` compares ``B_Q``, the bias forces, ``g_Q``,
+``J`` and ``J̇ q̇`` of the exported model with Pinocchio's at random states, and whole runs
+with the Python path of :func:`lyapforce.simulate.simulate`.
+
+Dynamics, in the world frame (joint ``i`` with parent ``λ``, axis ``z_i``, origin ``p_i``):
+
+* kinematics ``R_i = R_λ S_i X_i(q_i)`` with ``S_i`` the joint placement and ``X_i`` the
+  joint's own motion (a rotation about, or a translation along, its axis);
+* bias forces ``b = C_Q q̇ + g_Q`` by the recursive Newton-Euler algorithm (RNEA) with
+  ``q̈ = 0`` and the base accelerating at ``-g``;
+* ``B_Q = Σ_b (m_b J_{v,b}^T J_{v,b} + J_{ω,b}^T I_b J_{ω,b}) + diag(armature)``, the
+  kinetic-energy form with each body's centre-of-mass Jacobians (for three joints it is
+  as cheap as the composite-rigid-body algorithm and shares the Jacobians with ``g_Q``);
+* ``g_Q = -Σ_b m_b J_{v,b}^T g``;
+* ``J`` the translational Jacobian of the operational point and ``J̇ q̇`` its acceleration at
+  ``q̈ = 0`` (from the same RNEA forward pass, with the gravity offset removed).
+
+The loops are those of ``simulate._run_digital`` (zero-order hold at ``T``, the force
+integral by the rectangle rule, sensor noise and first-order filter, ``substeps`` plant
+steps per sample) and ``simulate._run_continuous`` (the integral a state of the ODE), with
+the law (16) or full compensation (9)+(11), the unilateral plane, RK4 or semi-implicit Euler
+and the same divergence test. Kernels are compiled with ``cache=True``: the compile cost
+(a few seconds) is paid once per installation, later processes load the machine code.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+
+__all__ = [
+    "CompiledModel",
+    "FastRecord",
+    "export_model",
+    "unsupported_reason",
+    "dynamics",
+    "run_digital",
+    "run_continuous",
+    "warm_up",
+]
+
+try:  # numba is a core dependency; this only keeps the module importable without it.
+    import numba
+
+    _njit = numba.njit(cache=True, nogil=True)
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - numba is a core dependency
+    HAVE_NUMBA = False
+
+    def _njit(fn):  # type: ignore[no-redef]
+        return fn
+
+
+Array = np.ndarray
+
+#: Model kinds of the kernels.
+_CHAIN, _POINT = 0, 1
+#: Joint kinds of a chain.
+_REVOLUTE, _PRISMATIC = 0, 1
+#: Pinocchio joint models the compiled chain reproduces: name -> (kind, fixed axis or None).
+_JOINTS: dict[str, tuple[int, tuple[float, float, float] | None]] = {
+    "JointModelRX": (_REVOLUTE, (1.0, 0.0, 0.0)),
+    "JointModelRY": (_REVOLUTE, (0.0, 1.0, 0.0)),
+    "JointModelRZ": (_REVOLUTE, (0.0, 0.0, 1.0)),
+    "JointModelRevoluteUnaligned": (_REVOLUTE, None),
+    "JointModelPX": (_PRISMATIC, (1.0, 0.0, 0.0)),
+    "JointModelPY": (_PRISMATIC, (0.0, 1.0, 0.0)),
+    "JointModelPZ": (_PRISMATIC, (0.0, 0.0, 1.0)),
+    "JointModelPrismaticUnaligned": (_PRISMATIC, None),
+}
+#: Laws of the kernels, in the order of ``simulate.CONTROLLERS``.
+_LAWS = {"paper": 0, "full": 1}
+
+
+# --------------------------------------------------------------------------- model export
+@dataclass(frozen=True, eq=False)
+class CompiledModel:
+    """An arm's kinematic and inertial parameters as flat arrays for the kernels.
+
+    Attributes
+    ----------
+    kind : int
+        0: a Pinocchio chain; 1: the analytic point model.
+    name : str
+        The robot's name.
+    arrays : tuple
+        What the kernels read, in this order: ``ints (n, 3)`` rows ``(parent, joint kind,
+        velocity index)``; ``ancestors (n, n)`` (``[b, j] = 1`` when joint ``j`` moves body
+        ``b``); ``axis (n, 3)`` in the joint frame; joint placement rotations ``(n, 3, 3)``
+        and translations ``(n, 3)`` in the parent joint's frame; body masses ``(n,)``, kg;
+        centres of mass ``(n, 3)``, m, and rotational inertias about them ``(n, 3, 3)``,
+        kg m², in the joint frame; armature ``(n,)``; ``frame (4,)`` = parent joint of the
+        operational frame and the frame origin in that joint's frame, m; gravity ``(3,)``,
+        m/s²; point model ``masses (3,)``, ``weights (3, 3)``, ``center (3,)``; model kind.
+    """
+
+    kind: int
+    name: str
+    arrays: tuple
+
+
+def unsupported_reason(robot: Any) -> str | None:
+    """Why the compiled core cannot run ``robot`` (None when it can).
+
+    Covered: :class:`~lyapforce.robots.PinocchioRobot` whose three joints are revolute or
+    prismatic (aligned or not) and :class:`~lyapforce.robots.PointRobot`, exactly those
+    classes (a subclass may change the dynamics). Anything else runs on the Python path.
+
+    Parameters
+    ----------
+    robot : RobotLike
+        The arm model of the run.
+    """
+    from .robots import PinocchioRobot, PointRobot
+
+    if not HAVE_NUMBA:  # pragma: no cover - numba is a core dependency
+        return "numba is not installed"
+    if type(robot) is PointRobot:
+        return None
+    if type(robot) is not PinocchioRobot:
+        return f"the compiled core models Pinocchio arms and the point model, not {type(robot).__name__}"
+    m = robot.model
+    for i in range(1, m.njoints):
+        short = m.joints[i].shortname()
+        if short not in _JOINTS:
+            return f"joint {m.names[i]!r} is a {short}; the compiled core has revolute and prismatic joints"
+    return None
+
+
+def export_model(robot: Any) -> CompiledModel:
+    """The kernels' copy of ``robot``'s parameters (see :class:`CompiledModel`).
+
+    Parameters
+    ----------
+    robot : PinocchioRobot or PointRobot
+        A model :func:`unsupported_reason` accepts.
+
+    Raises
+    ------
+    ValueError
+        For a model the compiled core does not cover.
+    """
+    reason = unsupported_reason(robot)
+    if reason is not None:
+        raise ValueError(reason)
+    from .robots import GRAVITY, PointRobot
+
+    if isinstance(robot, PointRobot):
+        n = 3
+        z3, z33 = np.zeros((n, 3)), np.zeros((n, 3, 3))
+        point = (np.array(robot.masses, dtype=float), np.array(robot.weights, dtype=float),
+                 np.array(robot.center, dtype=float))
+        gravity = np.array([0.0, 0.0, robot.gravity_mass * GRAVITY])
+        arrays = (np.zeros((n, 3), np.int64), np.zeros((n, n), np.int64), z3, z33, z3,
+                  np.zeros(n), z3, z33, np.zeros(n), np.zeros(4), gravity, *point, _POINT)
+        return CompiledModel(_POINT, robot.name, arrays)
+    m = robot.model
+    n = m.njoints - 1
+    ints = np.zeros((n, 3), np.int64)
+    anc = np.zeros((n, n), np.int64)
+    axis = np.zeros((n, 3))
+    rot = np.zeros((n, 3, 3))
+    trans = np.zeros((n, 3))
+    mass, com, inertia = np.zeros(n), np.zeros((n, 3)), np.zeros((n, 3, 3))
+    armature = np.zeros(n)
+    for i in range(1, m.njoints):
+        jm = m.joints[i]
+        kind, fixed = _JOINTS[jm.shortname()]
+        a = np.array(fixed if fixed is not None else jm.extract().axis, dtype=float)
+        j = i - 1
+        ints[j] = (int(m.parents[i]) - 1, kind, int(jm.idx_v))
+        axis[j] = a / np.linalg.norm(a)
+        rot[j] = m.jointPlacements[i].rotation
+        trans[j] = m.jointPlacements[i].translation
+        inert = m.inertias[i]
+        mass[j], com[j], inertia[j] = inert.mass, inert.lever, inert.inertia
+        armature[j] = m.armature[jm.idx_v]
+        k = i
+        while k > 0:  # Pinocchio orders joints so that parents come first
+            anc[j, k - 1] = 1
+            k = int(m.parents[k])
+    fr = m.frames[robot.frame_id]
+    parent = int(fr.parentJoint)
+    frame = np.array([parent - 1, *fr.placement.translation], dtype=float)
+    gravity = np.array(m.gravity.linear, dtype=float)
+    arrays = (ints, anc, axis, rot, trans, mass, com, inertia, armature, frame, gravity,
+              np.ones(3), np.zeros((3, 3)), np.zeros(3), _CHAIN)
+    return CompiledModel(_CHAIN, robot.name, arrays)
+
+
+# --------------------------------------------------------------------------- small algebra
+@_njit
+def _cross(a: Array, b: Array) -> Array:
+    out = np.empty(3)
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+    return out
+
+
+@_njit
+def _dot(a: Array, b: Array) -> float:
+    s = 0.0
+    for i in range(a.shape[0]):
+        s += a[i] * b[i]
+    return s
+
+
+@_njit
+def _mv(A: Array, v: Array) -> Array:
+    """``A v`` (loops: BLAS calls on 3×3 operands cost more than the arithmetic)."""
+    out = np.zeros(A.shape[0])
+    for i in range(A.shape[0]):
+        for j in range(A.shape[1]):
+            out[i] += A[i, j] * v[j]
+    return out
+
+
+@_njit
+def _mtv(A: Array, v: Array) -> Array:
+    """``A^T v``."""
+    out = np.zeros(A.shape[1])
+    for i in range(A.shape[0]):
+        for j in range(A.shape[1]):
+            out[j] += A[i, j] * v[i]
+    return out
+
+
+@_njit
+def _mm(A: Array, B: Array) -> Array:
+    """``A B``."""
+    out = np.zeros((A.shape[0], B.shape[1]))
+    for i in range(A.shape[0]):
+        for k in range(A.shape[1]):
+            a = A[i, k]
+            for j in range(B.shape[1]):
+                out[i, j] += a * B[k, j]
+    return out
+
+
+@_njit
+def _rirt(R: Array, inertia: Array) -> Array:
+    """``R I R^T``: a body's rotational inertia in the world frame."""
+    RI = _mm(R, inertia)
+    out = np.zeros((3, 3))
+    for i in range(3):
+        for j in range(3):
+            for k in range(3):
+                out[i, j] += RI[i, k] * R[j, k]
+    return out
+
+
+@_njit
+def _solve(A: Array, b: Array) -> Array:
+    """``A^{-1} b`` by Gaussian elimination with partial pivoting (small dense ``A``)."""
+    n = b.shape[0]
+    M = A.copy()
+    x = b.copy()
+    for c in range(n):
+        p = c
+        for r in range(c + 1, n):
+            if abs(M[r, c]) > abs(M[p, c]):
+                p = r
+        if p != c:
+            for j in range(n):
+                M[c, j], M[p, j] = M[p, j], M[c, j]
+            x[c], x[p] = x[p], x[c]
+        for r in range(c + 1, n):
+            fct = M[r, c] / M[c, c]
+            for j in range(c, n):
+                M[r, j] -= fct * M[c, j]
+            x[r] -= fct * x[c]
+    for c in range(n - 1, -1, -1):
+        s = x[c]
+        for j in range(c + 1, n):
+            s -= M[c, j] * x[j]
+        x[c] = s / M[c, c]
+    return x
+
+
+@_njit
+def _rotation(a: Array, angle: float) -> Array:
+    """Rotation by ``angle`` about the unit axis ``a`` (Rodrigues)."""
+    c, s = np.cos(angle), np.sin(angle)
+    v = 1.0 - c
+    R = np.empty((3, 3))
+    R[0, 0] = c + a[0] * a[0] * v
+    R[1, 1] = c + a[1] * a[1] * v
+    R[2, 2] = c + a[2] * a[2] * v
+    R[0, 1] = a[0] * a[1] * v - a[2] * s
+    R[1, 0] = a[0] * a[1] * v + a[2] * s
+    R[0, 2] = a[0] * a[2] * v + a[1] * s
+    R[2, 0] = a[0] * a[2] * v - a[1] * s
+    R[1, 2] = a[1] * a[2] * v - a[0] * s
+    R[2, 1] = a[1] * a[2] * v + a[0] * s
+    return R
+
+
+# --------------------------------------------------------------------------- dynamics
+@_njit
+def _rigid(out: Array, a0: Array, wd: Array, w: Array, r: Array) -> None:
+    """``out = a0 + ω̇ × r + ω × (ω × r)``: acceleration of a point of a rigid body."""
+    c0 = w[1] * r[2] - w[2] * r[1]
+    c1 = w[2] * r[0] - w[0] * r[2]
+    c2 = w[0] * r[1] - w[1] * r[0]
+    out[0] = a0[0] + wd[1] * r[2] - wd[2] * r[1] + w[1] * c2 - w[2] * c1
+    out[1] = a0[1] + wd[2] * r[0] - wd[0] * r[2] + w[2] * c0 - w[0] * c2
+    out[2] = a0[2] + wd[0] * r[1] - wd[1] * r[0] + w[0] * c1 - w[1] * c0
+
+
+@_njit
+def _chain(mdl, q: Array, qd: Array):  # noqa: ANN001, ANN202 - numba tuple
+    """``(x, J, J̇q̇, B_Q, b, g_Q)`` of a chain at ``(q, q̇)``, see the module docstring.
+
+    Written with scalar loops into arrays allocated once per call: allocating the small
+    temporaries of vector expressions costs more than the arithmetic.
+    """
+    ints, anc, axis, rot, trans = mdl[0], mdl[1], mdl[2], mdl[3], mdl[4]
+    mass, com, inertia, armature, frame, grav = mdl[5], mdl[6], mdl[7], mdl[8], mdl[9], mdl[10]
+    n = ints.shape[0]
+    R = np.empty((n, 3, 3))
+    p = np.empty((n, 3))
+    z = np.empty((n, 3))
+    w = np.empty((n, 3))
+    wd = np.empty((n, 3))
+    acc = np.empty((n, 3))
+    c = np.empty((n, 3))
+    Iw = np.empty((n, 3, 3))
+    eye = np.eye(3)
+    zero = np.zeros(3)
+    base_acc = -grav
+    RS = np.empty((3, 3))
+    RI = np.empty((3, 3))
+    r = np.empty(3)
+    # forward pass: placements, axes, velocities and accelerations at q̈ = 0, base at -g
+    for i in range(n):
+        lam, kind, vi = ints[i, 0], ints[i, 1], ints[i, 2]
+        if lam >= 0:
+            Rl, pl, wl, wdl, al = R[lam], p[lam], w[lam], wd[lam], acc[lam]
+        else:
+            Rl, pl, wl, wdl, al = eye, zero, zero, zero, base_acc
+        ax = axis[i]
+        for a in range(3):
+            for b_ in range(3):
+                RS[a, b_] = Rl[a, 0] * rot[i, 0, b_] + Rl[a, 1] * rot[i, 1, b_] + Rl[a, 2] * rot[i, 2, b_]
+        for a in range(3):
+            z[i, a] = RS[a, 0] * ax[0] + RS[a, 1] * ax[1] + RS[a, 2] * ax[2]
+            p[i, a] = pl[a] + Rl[a, 0] * trans[i, 0] + Rl[a, 1] * trans[i, 1] + Rl[a, 2] * trans[i, 2]
+        qi, qdi = q[vi], qd[vi]
+        if kind == 0:
+            X = _rotation(ax, qi)
+            for a in range(3):
+                for b_ in range(3):
+                    R[i, a, b_] = RS[a, 0] * X[0, b_] + RS[a, 1] * X[1, b_] + RS[a, 2] * X[2, b_]
+        else:
+            for a in range(3):
+                p[i, a] += z[i, a] * qi
+                for b_ in range(3):
+                    R[i, a, b_] = RS[a, b_]
+        for a in range(3):
+            r[a] = p[i, a] - pl[a]
+        _rigid(acc[i], al, wdl, wl, r)
+        zq0, zq1, zq2 = z[i, 0] * qdi, z[i, 1] * qdi, z[i, 2] * qdi
+        cx0 = wl[1] * zq2 - wl[2] * zq1  # ω_λ × z_i q̇_i
+        cx1 = wl[2] * zq0 - wl[0] * zq2
+        cx2 = wl[0] * zq1 - wl[1] * zq0
+        if kind == 0:
+            w[i, 0], w[i, 1], w[i, 2] = wl[0] + zq0, wl[1] + zq1, wl[2] + zq2
+            wd[i, 0], wd[i, 1], wd[i, 2] = wdl[0] + cx0, wdl[1] + cx1, wdl[2] + cx2
+        else:
+            for a in range(3):
+                w[i, a] = wl[a]
+                wd[i, a] = wdl[a]
+            acc[i, 0] += 2.0 * cx0
+            acc[i, 1] += 2.0 * cx1
+            acc[i, 2] += 2.0 * cx2
+        Ri = R[i]
+        for a in range(3):
+            c[i, a] = p[i, a] + Ri[a, 0] * com[i, 0] + Ri[a, 1] * com[i, 1] + Ri[a, 2] * com[i, 2]
+            for b_ in range(3):
+                RI[a, b_] = (Ri[a, 0] * inertia[i, 0, b_] + Ri[a, 1] * inertia[i, 1, b_]
+                             + Ri[a, 2] * inertia[i, 2, b_])
+        for a in range(3):
+            for b_ in range(3):
+                Iw[i, a, b_] = RI[a, 0] * Ri[b_, 0] + RI[a, 1] * Ri[b_, 1] + RI[a, 2] * Ri[b_, 2]
+    # backward pass (RNEA): forces and moments about the joint origins, then b = C_Q q̇ + g_Q
+    f = np.zeros((n, 3))
+    mom = np.zeros((n, 3))
+    b = np.zeros(n)
+    ac = np.empty(3)
+    Iww = np.empty(3)
+    for i in range(n - 1, -1, -1):
+        for a in range(3):
+            r[a] = c[i, a] - p[i, a]
+        _rigid(ac, acc[i], wd[i], w[i], r)
+        wi, wdi, I = w[i], wd[i], Iw[i]
+        for a in range(3):
+            Iww[a] = I[a, 0] * wi[0] + I[a, 1] * wi[1] + I[a, 2] * wi[2]
+        F0, F1, F2 = mass[i] * ac[0], mass[i] * ac[1], mass[i] * ac[2]
+        f[i, 0] += F0
+        f[i, 1] += F1
+        f[i, 2] += F2
+        # N = I ω̇ + ω × I ω, plus r × F to move it to the joint origin
+        mom[i, 0] += (I[0, 0] * wdi[0] + I[0, 1] * wdi[1] + I[0, 2] * wdi[2]
+                      + wi[1] * Iww[2] - wi[2] * Iww[1] + r[1] * F2 - r[2] * F1)
+        mom[i, 1] += (I[1, 0] * wdi[0] + I[1, 1] * wdi[1] + I[1, 2] * wdi[2]
+                      + wi[2] * Iww[0] - wi[0] * Iww[2] + r[2] * F0 - r[0] * F2)
+        mom[i, 2] += (I[2, 0] * wdi[0] + I[2, 1] * wdi[1] + I[2, 2] * wdi[2]
+                      + wi[0] * Iww[1] - wi[1] * Iww[0] + r[0] * F1 - r[1] * F0)
+        vi = ints[i, 2]
+        src = mom[i] if ints[i, 1] == 0 else f[i]
+        b[vi] = z[i, 0] * src[0] + z[i, 1] * src[1] + z[i, 2] * src[2]
+        lam = ints[i, 0]
+        if lam >= 0:
+            d0, d1, d2 = p[i, 0] - p[lam, 0], p[i, 1] - p[lam, 1], p[i, 2] - p[lam, 2]
+            fi0, fi1, fi2 = f[i, 0], f[i, 1], f[i, 2]
+            f[lam, 0] += fi0
+            f[lam, 1] += fi1
+            f[lam, 2] += fi2
+            mom[lam, 0] += mom[i, 0] + d1 * fi2 - d2 * fi1
+            mom[lam, 1] += mom[i, 1] + d2 * fi0 - d0 * fi2
+            mom[lam, 2] += mom[i, 2] + d0 * fi1 - d1 * fi0
+    # B_Q and g_Q from the bodies' centre-of-mass Jacobians
+    M = np.zeros((n, n))
+    g = np.zeros(n)
+    Jv = np.empty((3, n))
+    Jw = np.empty((3, n))
+    IJw = np.empty((3, n))
+    for bd in range(n):
+        for j in range(n):
+            vj = ints[j, 2]
+            for a in range(3):
+                Jv[a, vj] = 0.0
+                Jw[a, vj] = 0.0
+            if anc[bd, j] == 1:
+                if ints[j, 1] == 0:
+                    r0, r1, r2 = c[bd, 0] - p[j, 0], c[bd, 1] - p[j, 1], c[bd, 2] - p[j, 2]
+                    Jv[0, vj] = z[j, 1] * r2 - z[j, 2] * r1
+                    Jv[1, vj] = z[j, 2] * r0 - z[j, 0] * r2
+                    Jv[2, vj] = z[j, 0] * r1 - z[j, 1] * r0
+                    for a in range(3):
+                        Jw[a, vj] = z[j, a]
+                else:
+                    for a in range(3):
+                        Jv[a, vj] = z[j, a]
+        I = Iw[bd]
+        for a in range(3):
+            for j in range(n):
+                IJw[a, j] = I[a, 0] * Jw[0, j] + I[a, 1] * Jw[1, j] + I[a, 2] * Jw[2, j]
+        mb = mass[bd]
+        for j in range(n):
+            g[j] -= mb * (Jv[0, j] * grav[0] + Jv[1, j] * grav[1] + Jv[2, j] * grav[2])
+            for m in range(n):
+                s = 0.0
+                for a in range(3):
+                    s += mb * Jv[a, j] * Jv[a, m] + Jw[a, j] * IJw[a, m]
+                M[j, m] += s
+    for i in range(n):
+        M[ints[i, 2], ints[i, 2]] += armature[i]
+    # the operational point: x, J and J̇ q̇ (its acceleration at q̈ = 0, gravity offset removed)
+    jf = int(frame[0])
+    x = np.empty(3)
+    for a in range(3):
+        x[a] = p[jf, a] + R[jf, a, 0] * frame[1] + R[jf, a, 1] * frame[2] + R[jf, a, 2] * frame[3]
+    J = np.zeros((3, n))
+    for j in range(n):
+        if anc[jf, j] == 1:
+            vj = ints[j, 2]
+            if ints[j, 1] == 0:
+                r0, r1, r2 = x[0] - p[j, 0], x[1] - p[j, 1], x[2] - p[j, 2]
+                J[0, vj] = z[j, 1] * r2 - z[j, 2] * r1
+                J[1, vj] = z[j, 2] * r0 - z[j, 0] * r2
+                J[2, vj] = z[j, 0] * r1 - z[j, 1] * r0
+            else:
+                for a in range(3):
+                    J[a, vj] = z[j, a]
+    for a in range(3):
+        r[a] = x[a] - p[jf, a]
+    jdqd = np.empty(3)
+    _rigid(jdqd, acc[jf], wd[jf], w[jf], r)
+    for a in range(3):
+        jdqd[a] += grav[a]
+    return x, J, jdqd, M, b, g
+
+
+@_njit
+def _point(mdl, q: Array, qd: Array):  # noqa: ANN001, ANN202 - numba tuple
+    """``(x, J, J̇q̇, B_Q, b, g_Q)`` of the point model: ``B = diag(b(x))``, Christoffel ``C``."""
+    grav, masses, weights, center = mdl[10], mdl[11], mdl[12], mdl[13]
+    d = q - center
+    bdiag = masses + _mv(weights, d * d)
+    G = 2.0 * weights * d.reshape(1, 3)  # G[j, i] = ∂b_j/∂x_i
+    C = 0.5 * np.diag(_mv(G, qd)) + 0.5 * G * qd.reshape(3, 1) - 0.5 * G.T * qd.reshape(1, 3)
+    g = grav.copy()
+    return q.copy(), np.eye(3), np.zeros(3), np.diag(bdiag), _mv(C, qd) + g, g
+
+
+@_njit
+def _dyn(mdl, q: Array, qd: Array):  # noqa: ANN001, ANN202 - numba tuple
+    if mdl[14] == 0:
+        return _chain(mdl, q, qd)
+    return _point(mdl, q, qd)
+
+
+def dynamics(model: CompiledModel, q: Array, qd: Array) -> dict[str, Array]:
+    """The compiled model's quantities at ``(q, q̇)`` (for tests and peers).
+
+    Parameters
+    ----------
+    model : CompiledModel
+        From :func:`export_model`.
+    q, qd : (n,) arrays
+        Joint positions and velocities.
+
+    Returns
+    -------
+    dict
+        ``x`` (3,), ``J`` (3, n), ``Jdot_qd`` = ``J̇ q̇`` (3,), ``B_Q`` (n, n), ``bias`` =
+        ``C_Q q̇ + g_Q`` (n,), ``gravity`` = ``g_Q`` (n,).
+    """
+    out = _dyn(model.arrays, np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
+    return dict(zip(("x", "J", "Jdot_qd", "B_Q", "bias", "gravity"), out, strict=True))
+
+
+# --------------------------------------------------------------------------- law and loops
+@_njit
+def _law(law: int, gains: Array, f_d: Array, inv_md: float, x: Array, J: Array, xdot: Array,
+         fm: Array, integral: Array, x_d: Array, jdqd: Array, M: Array, b: Array, g: Array) -> Array:
+    kp, kd, kf, ki = gains[0], gains[1], gains[2], gains[3]
+    if law == 0:
+        # (16): tau = J^T (u - g) + g_Q, u - g = -k_D xdot + k_P (x_d - x) + f_d + k_F (f_d - f) + k_I int
+        v = kp * (x_d - x) - kd * xdot + (1.0 + kf) * f_d - kf * fm + ki * integral
+        return _mtv(J, v) + g
+    # (11) with (9) in joint space: qddot = J^{-1}(u~/m_d - Jdot qdot),
+    # tau = B_Q qddot + C_Q qdot + g_Q + J^T f
+    ut = kp * (x_d - x) - kd * xdot + kf * (f_d - fm) + ki * integral
+    qdd = _solve(J, inv_md * ut - jdqd)
+    return _mv(M, qdd) + b + _mtv(J, fm)
+
+
+@_njit
+def _accel(mdl, q: Array, qd: Array, tau: Array, nrm: Array, c0: float, k: float) -> Array:  # noqa: ANN001
+    """Joint accelerations of the plant with the plane's force, eq. (1)."""
+    x, J, jdqd, M, b, g = _dyn(mdl, q, qd)
+    delta = _dot(nrm, x) - c0
+    if delta > 0.0:
+        tau = tau - (k * delta) * _mtv(J, nrm)
+    return _solve(M, tau - b)
+
+
+@_njit
+def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf, T, substeps,  # noqa: ANN001, ANN202
+             steps, rk4, law, gains, inv_md, noise, alpha, r2, v2max):
+    nv = q0.shape[0]
+    N = steps + 1
+    t_o = np.empty(N)
+    q_o, qd_o, tau_o = np.empty((N, nv)), np.empty((N, nv)), np.empty((N, nv))
+    x_o, xdot_o, f_o, fm_o = np.empty((N, 3)), np.empty((N, 3)), np.empty((N, 3)), np.empty((N, 3))
+    J_o, int_o, xd_o = np.empty((N, 3, nv)), np.empty((N, 3)), np.empty((N, 3))
+    q, qd, integral = q0.copy(), qd0.copy(), integral0.copy()
+    x_d = xd0 if i_switch > 0 else xd1
+    f_filt = np.zeros(3)
+    filt_started = False
+    h = T / substeps
+    has_noise = noise.shape[0] > 0
+    count, diverged = 0, False
+    x_div, xdot_div = np.zeros(3), np.zeros(3)
+    for i in range(steps + 1):
+        if i == i_switch:
+            x_d = xd1
+        x, J, jdqd, M, b, g = _dyn(mdl, q, qd)
+        xdot = _mv(J, qd)
+        delta = _dot(nrm, x) - c0
+        f = (k * delta) * nrm if delta > 0.0 else np.zeros(3)
+        ex = x - x_inf
+        if not (_dot(ex, ex) < r2 and _dot(xdot, xdot) < v2max):  # also catches NaN
+            diverged, x_div, xdot_div = True, x, xdot
+            break
+        fm = f + noise[i] if has_noise else f
+        if alpha < 1.0:
+            f_filt = fm if not filt_started else f_filt + alpha * (fm - f_filt)
+            filt_started = True
+            fm = f_filt
+        tau = _law(law, gains, f_d, inv_md, x, J, xdot, fm, integral, x_d, jdqd, M, b, g)
+        t_o[i] = i * T
+        q_o[i], qd_o[i], x_o[i], J_o[i], xdot_o[i] = q, qd, x, J, xdot
+        f_o[i], fm_o[i], tau_o[i], int_o[i], xd_o[i] = f, fm, tau, integral, x_d
+        count = i + 1
+        if i == steps:
+            break
+        # digital integral of the force error (rectangle rule, held with the sample)
+        integral = integral + T * (f_d - fm)
+        # the plant over one period with tau held (zero-order hold)
+        for s in range(substeps):
+            if s == 0:  # first stage at the sample: reuse the measured kinematics
+                a1 = _solve(M, (tau - _mtv(J, f) if delta > 0.0 else tau) - b)
+            else:
+                a1 = _accel(mdl, q, qd, tau, nrm, c0, k)
+            if rk4:
+                v1 = qd
+                v2 = qd + (0.5 * h) * a1
+                a2 = _accel(mdl, q + (0.5 * h) * v1, v2, tau, nrm, c0, k)
+                v3 = qd + (0.5 * h) * a2
+                a3 = _accel(mdl, q + (0.5 * h) * v2, v3, tau, nrm, c0, k)
+                v4 = qd + h * a3
+                a4 = _accel(mdl, q + h * v3, v4, tau, nrm, c0, k)
+                q = q + (h / 6.0) * (v1 + 2.0 * (v2 + v3) + v4)
+                qd = qd + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
+            else:
+                qd = qd + h * a1
+                q = q + h * qd
+    return (count, diverged, x_div, xdot_div, t_o, q_o, qd_o, x_o, J_o, xdot_o, f_o, fm_o,
+            tau_o, int_o, xd_o)
+
+
+@_njit
+def _cont_deriv(mdl, q, qd, integral, x_d, nrm, c0, k, f_d, law, gains, inv_md):  # noqa: ANN001, ANN202
+    x, J, jdqd, M, b, g = _dyn(mdl, q, qd)
+    delta = _dot(nrm, x) - c0
+    f = (k * delta) * nrm if delta > 0.0 else np.zeros(3)
+    tau = _law(law, gains, f_d, inv_md, x, J, _mv(J, qd), f, integral, x_d, jdqd, M, b, g)
+    return _solve(M, tau - _mtv(J, f) - b), f_d - f
+
+
+@_njit
+def _continuous(mdl, q0, qd0, integral0, xd0, xd1, t_switch, nrm, c0, k, f_d, x_inf, h, steps,  # noqa: ANN001, ANN202
+                rk4, law, gains, inv_md, r2, v2max):
+    nv = q0.shape[0]
+    N = steps + 1
+    t_o = np.empty(N)
+    q_o, qd_o, tau_o = np.empty((N, nv)), np.empty((N, nv)), np.empty((N, nv))
+    x_o, xdot_o, f_o = np.empty((N, 3)), np.empty((N, 3)), np.empty((N, 3))
+    J_o, int_o, xd_o = np.empty((N, 3, nv)), np.empty((N, 3)), np.empty((N, 3))
+    q, qd, integral = q0.copy(), qd0.copy(), integral0.copy()
+    count, diverged = 0, False
+    x_div, xdot_div = np.zeros(3), np.zeros(3)
+    for i in range(steps + 1):
+        t = i * h
+        x_d = xd1 if t >= t_switch - 1e-12 else xd0
+        x, J, jdqd, M, b, g = _dyn(mdl, q, qd)
+        xdot = _mv(J, qd)
+        delta = _dot(nrm, x) - c0
+        f = (k * delta) * nrm if delta > 0.0 else np.zeros(3)
+        ex = x - x_inf
+        if not (_dot(ex, ex) < r2 and _dot(xdot, xdot) < v2max):  # also catches NaN
+            diverged, x_div, xdot_div = True, x, xdot
+            break
+        tau = _law(law, gains, f_d, inv_md, x, J, xdot, f, integral, x_d, jdqd, M, b, g)
+        t_o[i] = t
+        q_o[i], qd_o[i], x_o[i], J_o[i], xdot_o[i] = q, qd, x, J, xdot
+        f_o[i], tau_o[i], int_o[i], xd_o[i] = f, tau, integral, x_d
+        count = i + 1
+        if i == steps:
+            break
+        a1, i1 = _solve(M, tau - _mtv(J, f) - b), f_d - f
+        if rk4:
+            v1 = qd
+            v2 = qd + (0.5 * h) * a1
+            a2, i2 = _cont_deriv(mdl, q + (0.5 * h) * v1, v2, integral + (0.5 * h) * i1, x_d,
+                                 nrm, c0, k, f_d, law, gains, inv_md)
+            v3 = qd + (0.5 * h) * a2
+            a3, i3 = _cont_deriv(mdl, q + (0.5 * h) * v2, v3, integral + (0.5 * h) * i2, x_d,
+                                 nrm, c0, k, f_d, law, gains, inv_md)
+            v4 = qd + h * a3
+            a4, i4 = _cont_deriv(mdl, q + h * v3, v4, integral + h * i3, x_d,
+                                 nrm, c0, k, f_d, law, gains, inv_md)
+            q = q + (h / 6.0) * (v1 + 2.0 * (v2 + v3) + v4)
+            qd = qd + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
+            integral = integral + (h / 6.0) * (i1 + 2.0 * (i2 + i3) + i4)
+        else:
+            qd = qd + h * a1
+            q = q + h * qd
+            integral = integral + h * i1
+    return (count, diverged, x_div, xdot_div, t_o, q_o, qd_o, x_o, J_o, xdot_o, f_o, f_o,
+            tau_o, int_o, xd_o)
+
+
+# --------------------------------------------------------------------------- Python front
+class FastRecord(NamedTuple):
+    """Trajectories of a compiled run, trimmed to the samples recorded.
+
+    ``t`` (N,), ``q``, ``qd``, ``x``, ``xdot``, ``f``, ``f_measured``, ``tau``,
+    ``force_integral``, ``x_d`` (N, 3), ``J`` (N, 3, 3) as in ``simulate.SimulationResult``;
+    when the run diverged, ``t_diverged`` is the time of the failing sample and ``x_diverged``,
+    ``xdot_diverged`` its position and velocity (None otherwise).
+    """
+
+    t: Array
+    q: Array
+    qd: Array
+    x: Array
+    J: Array
+    xdot: Array
+    f: Array
+    f_measured: Array
+    tau: Array
+    force_integral: Array
+    x_d: Array
+    t_diverged: float | None
+    x_diverged: Array | None
+    xdot_diverged: Array | None
+
+
+def _record(out: tuple, dt: float) -> FastRecord:
+    count, diverged, x_div, xdot_div = out[:4]
+    arrays = [a[:count] for a in out[4:]]
+    t_div = float(count * dt) if diverged else None
+    return FastRecord(*arrays, t_div, x_div if diverged else None, xdot_div if diverged else None)
+
+
+def _common(model: CompiledModel, controller: str, gains: Any, f_d: Array, m_d: float | None,
+            n: Array, x0: Array) -> tuple:
+    g = np.array([gains.kp, gains.kd, gains.kf, gains.ki], dtype=float)
+    inv_md = 0.0 if m_d is None else 1.0 / float(m_d)
+    nrm = np.asarray(n, dtype=float)
+    return _LAWS[controller], g, inv_md, nrm, float(nrm @ np.asarray(x0, dtype=float)), \
+        np.asarray(f_d, dtype=float)
+
+
+def run_digital(
+    model: CompiledModel, *, controller: str, gains: Any, m_d: float | None, q0: Array, qd0: Array,
+    integral0: Array, x_d0: Array, x_d1: Array, i_switch: int, n: Array, x0: Array, k: float,
+    f_d: Array, x_inf: Array, T: float, substeps: int, steps: int, integrator: str,
+    noise: Array | None, alpha: float, r2: float, v2max: float,
+) -> FastRecord:
+    """The digital loop (zero-order hold at ``T``) of ``simulate._run_digital``, compiled.
+
+    Parameters
+    ----------
+    model : CompiledModel
+        The arm.
+    controller : {"paper", "full"}
+        Law (16) or full compensation (9)+(11).
+    gains : Gains
+        k_P, k_D, k_F, k_I.
+    m_d : float or None
+        Desired mass of the full law, kg.
+    q0, qd0, integral0 : (3,) arrays
+        Initial joint state and force integral.
+    x_d0, x_d1 : (3,) arrays
+        Position set point before and from sample ``i_switch`` on, m.
+    i_switch : int
+        Sample of the set-point change.
+    n, x0 : (3,) arrays
+        Plane normal and point.
+    k : float
+        Stiffness, N/m.
+    f_d : (3,) array
+        Force set point, N.
+    x_inf : (3,) array
+        Predicted equilibrium (the divergence test's centre), m.
+    T : float
+        Sample period, s.
+    substeps : int
+        Plant steps per sample.
+    steps : int
+        Number of sample periods.
+    integrator : {"rk4", "semi-implicit"}
+        Plant integrator.
+    noise : (steps + 1, 3) array or None
+        Sensor noise per sample, N.
+    alpha : float
+        Filter coefficient ``1 - exp(-T/tau_f)``; 1 without filter.
+    r2, v2max : float
+        Squared divergence distance (m²) and speed (m²/s²).
+    """
+    law, g, inv_md, nrm, c0, f_d = _common(model, controller, gains, f_d, m_d, n, x0)
+    nz = np.zeros((0, 3)) if noise is None else np.ascontiguousarray(noise, dtype=float)
+    out = _digital(model.arrays, np.array(q0, dtype=float), np.array(qd0, dtype=float),
+                   np.array(integral0, dtype=float), np.array(x_d0, dtype=float),
+                   np.array(x_d1, dtype=float), int(i_switch), nrm, c0, float(k), f_d,
+                   np.array(x_inf, dtype=float), float(T), int(substeps), int(steps),
+                   integrator == "rk4", law, g, inv_md, nz, float(alpha), float(r2), float(v2max))
+    return _record(out, float(T))
+
+
+def run_continuous(
+    model: CompiledModel, *, controller: str, gains: Any, m_d: float | None, q0: Array, qd0: Array,
+    integral0: Array, x_d0: Array, x_d1: Array, t_switch: float, n: Array, x0: Array, k: float,
+    f_d: Array, x_inf: Array, h: float, steps: int, integrator: str, r2: float, v2max: float,
+) -> FastRecord:
+    """The continuous-time loop of ``simulate._run_continuous``, compiled.
+
+    Parameters
+    ----------
+    model : CompiledModel
+        The arm.
+    controller : {"paper", "full"}
+        Law (16) or full compensation (9)+(11).
+    gains : Gains
+        k_P, k_D, k_F, k_I.
+    m_d : float or None
+        Desired mass of the full law, kg.
+    q0, qd0, integral0 : (3,) arrays
+        Initial joint state and force integral.
+    x_d0, x_d1 : (3,) arrays
+        Position set point before and from ``t_switch`` on, m.
+    t_switch : float
+        Time of the set-point change, s.
+    n, x0 : (3,) arrays
+        Plane normal and point.
+    k : float
+        Stiffness, N/m.
+    f_d : (3,) array
+        Force set point, N.
+    x_inf : (3,) array
+        Predicted equilibrium, m.
+    h : float
+        Integration step, s.
+    steps : int
+        Number of steps.
+    integrator : {"rk4", "semi-implicit"}
+        Integrator of the closed loop.
+    r2, v2max : float
+        Squared divergence distance (m²) and speed (m²/s²).
+    """
+    law, g, inv_md, nrm, c0, f_d = _common(model, controller, gains, f_d, m_d, n, x0)
+    out = _continuous(model.arrays, np.array(q0, dtype=float), np.array(qd0, dtype=float),
+                      np.array(integral0, dtype=float), np.array(x_d0, dtype=float),
+                      np.array(x_d1, dtype=float), float(t_switch), nrm, c0, float(k), f_d,
+                      np.array(x_inf, dtype=float), float(h), int(steps), integrator == "rk4",
+                      law, g, inv_md, float(r2), float(v2max))
+    return _record(out, float(h))
+
+
+def warm_up() -> float:
+    """Compile (or load from the cache) every kernel on a tiny run; returns the seconds spent."""
+    import time
+
+    from .robots import PointRobot
+
+    t0 = time.perf_counter()
+    model = export_model(PointRobot())
+
+    class _G:
+        kp, kd, kf, ki = 1.0, 1.0, 0.0, 1.0
+
+    z = np.zeros(3)
+    e = np.array([0.0, 0.0, 1.0])
+    common = dict(gains=_G, m_d=1.0, q0=z, qd0=z, integral0=z, x_d0=z, x_d1=z, n=e, x0=z,
+                  k=1.0, f_d=z, x_inf=z, steps=1, r2=1.0, v2max=1.0)
+    for integ in ("rk4", "semi-implicit"):
+        run_digital(model, controller="paper", i_switch=0, T=1e-3, substeps=1, integrator=integ,
+                    noise=None, alpha=1.0, **common)
+        run_continuous(model, controller="full", t_switch=0.0, h=1e-3, integrator=integ, **common)
+    return time.perf_counter() - t0
