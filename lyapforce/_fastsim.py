@@ -267,9 +267,13 @@ def _rirt(R: Array, inertia: Array) -> Array:
 @_njit
 def _solve(A: Array, b: Array) -> Array:
     """``A^{-1} b`` by Gaussian elimination with partial pivoting (small dense ``A``)."""
-    n = b.shape[0]
-    M = A.copy()
-    x = b.copy()
+    return _solve_in(A.copy(), b.copy())
+
+
+@_njit
+def _solve_in(M: Array, x: Array) -> Array:
+    """``M^{-1} x`` in place: ``M`` is overwritten, ``x`` becomes the solution."""
+    n = x.shape[0]
     for c in range(n):
         p = c
         for r in range(c + 1, n):
@@ -293,11 +297,10 @@ def _solve(A: Array, b: Array) -> Array:
 
 
 @_njit
-def _rotation(a: Array, angle: float) -> Array:
-    """Rotation by ``angle`` about the unit axis ``a`` (Rodrigues)."""
+def _rotation(a: Array, angle: float, R: Array) -> Array:
+    """Rotation by ``angle`` about the unit axis ``a`` (Rodrigues), written into ``R``."""
     c, s = np.cos(angle), np.sin(angle)
     v = 1.0 - c
-    R = np.empty((3, 3))
     R[0, 0] = c + a[0] * a[0] * v
     R[1, 1] = c + a[1] * a[1] * v
     R[2, 2] = c + a[2] * a[2] * v
@@ -323,29 +326,31 @@ def _rigid(out: Array, a0: Array, wd: Array, w: Array, r: Array) -> None:
 
 
 @_njit
-def _chain(mdl, q: Array, qd: Array):  # noqa: ANN001, ANN202 - numba tuple
+def _workspace(n: int):  # noqa: ANN202 - numba tuple
+    """Work arrays of :func:`_chain` for ``n`` joints, allocated once per run."""
+    return (np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)),
+            np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3, 3)),
+            np.eye(3), np.zeros(3), np.empty(3), np.empty((3, 3)), np.empty((3, 3)),
+            np.empty(3), np.empty((n, 3)), np.empty((n, 3)), np.empty(n), np.empty(3),
+            np.empty(3), np.empty((n, n)), np.empty(n), np.empty((3, n)), np.empty((3, n)),
+            np.empty((3, n)), np.empty(3), np.empty((3, n)), np.empty(3), np.empty((n, n)))
+
+
+@_njit
+def _chain(mdl, q: Array, qd: Array, ws):  # noqa: ANN001, ANN202 - numba tuple
     """``(x, J, J̇q̇, B_Q, b, g_Q)`` of a chain at ``(q, q̇)``, see the module docstring.
 
-    Written with scalar loops into arrays allocated once per call: allocating the small
-    temporaries of vector expressions costs more than the arithmetic.
+    Written with scalar loops into the work arrays ``ws`` (:func:`_workspace`), which also
+    hold the results: allocating the small temporaries of vector expressions costs more
+    than the arithmetic.
     """
     ints, anc, axis, rot, trans = mdl[0], mdl[1], mdl[2], mdl[3], mdl[4]
     mass, com, inertia, armature, frame, grav = mdl[5], mdl[6], mdl[7], mdl[8], mdl[9], mdl[10]
     n = ints.shape[0]
-    R = np.empty((n, 3, 3))
-    p = np.empty((n, 3))
-    z = np.empty((n, 3))
-    w = np.empty((n, 3))
-    wd = np.empty((n, 3))
-    acc = np.empty((n, 3))
-    c = np.empty((n, 3))
-    Iw = np.empty((n, 3, 3))
-    eye = np.eye(3)
-    zero = np.zeros(3)
-    base_acc = -grav
-    RS = np.empty((3, 3))
-    RI = np.empty((3, 3))
-    r = np.empty(3)
+    R, p, z, w, wd, acc, c, Iw = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5], ws[6], ws[7]
+    eye, zero, base_acc, RS, RI, r = ws[8], ws[9], ws[10], ws[11], ws[12], ws[13]
+    for a in range(3):
+        base_acc[a] = -grav[a]
     # forward pass: placements, axes, velocities and accelerations at q̈ = 0, base at -g
     for i in range(n):
         lam, kind, vi = ints[i, 0], ints[i, 1], ints[i, 2]
@@ -362,7 +367,7 @@ def _chain(mdl, q: Array, qd: Array):  # noqa: ANN001, ANN202 - numba tuple
             p[i, a] = pl[a] + Rl[a, 0] * trans[i, 0] + Rl[a, 1] * trans[i, 1] + Rl[a, 2] * trans[i, 2]
         qi, qdi = q[vi], qd[vi]
         if kind == 0:
-            X = _rotation(ax, qi)
+            X = _rotation(ax, qi, RI)
             for a in range(3):
                 for b_ in range(3):
                     R[i, a, b_] = RS[a, 0] * X[0, b_] + RS[a, 1] * X[1, b_] + RS[a, 2] * X[2, b_]
@@ -398,11 +403,9 @@ def _chain(mdl, q: Array, qd: Array):  # noqa: ANN001, ANN202 - numba tuple
             for b_ in range(3):
                 Iw[i, a, b_] = RI[a, 0] * Ri[b_, 0] + RI[a, 1] * Ri[b_, 1] + RI[a, 2] * Ri[b_, 2]
     # backward pass (RNEA): forces and moments about the joint origins, then b = C_Q q̇ + g_Q
-    f = np.zeros((n, 3))
-    mom = np.zeros((n, 3))
-    b = np.zeros(n)
-    ac = np.empty(3)
-    Iww = np.empty(3)
+    f, mom, b, ac, Iww = ws[14], ws[15], ws[16], ws[17], ws[18]
+    f[:] = 0.0
+    mom[:] = 0.0
     for i in range(n - 1, -1, -1):
         for a in range(3):
             r[a] = c[i, a] - p[i, a]
@@ -435,11 +438,9 @@ def _chain(mdl, q: Array, qd: Array):  # noqa: ANN001, ANN202 - numba tuple
             mom[lam, 1] += mom[i, 1] + d2 * fi0 - d0 * fi2
             mom[lam, 2] += mom[i, 2] + d0 * fi1 - d1 * fi0
     # B_Q and g_Q from the bodies' centre-of-mass Jacobians
-    M = np.zeros((n, n))
-    g = np.zeros(n)
-    Jv = np.empty((3, n))
-    Jw = np.empty((3, n))
-    IJw = np.empty((3, n))
+    M, g, Jv, Jw, IJw = ws[19], ws[20], ws[21], ws[22], ws[23]
+    M[:] = 0.0
+    g[:] = 0.0
     for bd in range(n):
         for j in range(n):
             vj = ints[j, 2]
@@ -473,10 +474,10 @@ def _chain(mdl, q: Array, qd: Array):  # noqa: ANN001, ANN202 - numba tuple
         M[ints[i, 2], ints[i, 2]] += armature[i]
     # the operational point: x, J and J̇ q̇ (its acceleration at q̈ = 0, gravity offset removed)
     jf = int(frame[0])
-    x = np.empty(3)
+    x, J, jdqd = ws[24], ws[25], ws[26]
+    J[:] = 0.0
     for a in range(3):
         x[a] = p[jf, a] + R[jf, a, 0] * frame[1] + R[jf, a, 1] * frame[2] + R[jf, a, 2] * frame[3]
-    J = np.zeros((3, n))
     for j in range(n):
         if anc[jf, j] == 1:
             vj = ints[j, 2]
@@ -490,7 +491,6 @@ def _chain(mdl, q: Array, qd: Array):  # noqa: ANN001, ANN202 - numba tuple
                     J[a, vj] = z[j, a]
     for a in range(3):
         r[a] = x[a] - p[jf, a]
-    jdqd = np.empty(3)
     _rigid(jdqd, acc[jf], wd[jf], w[jf], r)
     for a in range(3):
         jdqd[a] += grav[a]
@@ -498,7 +498,7 @@ def _chain(mdl, q: Array, qd: Array):  # noqa: ANN001, ANN202 - numba tuple
 
 
 @_njit
-def _point(mdl, q: Array, qd: Array):  # noqa: ANN001, ANN202 - numba tuple
+def _point(mdl, q: Array, qd: Array, ws):  # noqa: ANN001, ANN202 - numba tuple
     """``(x, J, J̇q̇, B_Q, b, g_Q)`` of the point model: ``B = diag(b(x))``, Christoffel ``C``."""
     grav, masses, weights, center = mdl[10], mdl[11], mdl[12], mdl[13]
     d = q - center
@@ -510,10 +510,11 @@ def _point(mdl, q: Array, qd: Array):  # noqa: ANN001, ANN202 - numba tuple
 
 
 @_njit
-def _dyn(mdl, q: Array, qd: Array):  # noqa: ANN001, ANN202 - numba tuple
+def _dyn(mdl, q: Array, qd: Array, ws):  # noqa: ANN001, ANN202 - numba tuple
+    """``(x, J, J̇q̇, B_Q, b, g_Q)``; for a chain the arrays are views into ``ws``."""
     if mdl[14] == 0:
-        return _chain(mdl, q, qd)
-    return _point(mdl, q, qd)
+        return _chain(mdl, q, qd, ws)
+    return _point(mdl, q, qd, ws)
 
 
 def dynamics(model: CompiledModel, q: Array, qd: Array) -> dict[str, Array]:
@@ -532,8 +533,10 @@ def dynamics(model: CompiledModel, q: Array, qd: Array) -> dict[str, Array]:
         ``x`` (3,), ``J`` (3, n), ``Jdot_qd`` = ``J̇ q̇`` (3,), ``B_Q`` (n, n), ``bias`` =
         ``C_Q q̇ + g_Q`` (n,), ``gravity`` = ``g_Q`` (n,).
     """
-    out = _dyn(model.arrays, np.asarray(q, dtype=float), np.asarray(qd, dtype=float))
-    return dict(zip(("x", "J", "Jdot_qd", "B_Q", "bias", "gravity"), out, strict=True))
+    q = np.asarray(q, dtype=float)
+    out = _dyn(model.arrays, q, np.asarray(qd, dtype=float), _workspace(q.shape[0]))
+    return dict(zip(("x", "J", "Jdot_qd", "B_Q", "bias", "gravity"), [a.copy() for a in out],
+                    strict=True))
 
 
 # --------------------------------------------------------------------------- law and loops
@@ -553,13 +556,20 @@ def _law(law: int, gains: Array, f_d: Array, inv_md: float, x: Array, J: Array, 
 
 
 @_njit
-def _accel(mdl, q: Array, qd: Array, tau: Array, nrm: Array, c0: float, k: float) -> Array:  # noqa: ANN001
+def _accel(mdl, q: Array, qd: Array, tau: Array, nrm: Array, c0: float, k: float, ws) -> Array:  # noqa: ANN001
     """Joint accelerations of the plant with the plane's force, eq. (1)."""
-    x, J, jdqd, M, b, g = _dyn(mdl, q, qd)
-    delta = _dot(nrm, x) - c0
-    if delta > 0.0:
-        tau = tau - (k * delta) * _mtv(J, nrm)
-    return _solve(M, tau - b)
+    x, J, jdqd, M, b, g = _dyn(mdl, q, qd, ws)
+    n = b.shape[0]
+    Mw = ws[27]
+    rhs = np.empty(n)
+    kd = k * (_dot(nrm, x) - c0)
+    for i in range(n):
+        rhs[i] = tau[i] - b[i]
+        if kd > 0.0:
+            rhs[i] -= kd * (J[0, i] * nrm[0] + J[1, i] * nrm[1] + J[2, i] * nrm[2])
+        for j in range(n):
+            Mw[i, j] = M[i, j]
+    return _solve_in(Mw, rhs)
 
 
 @_njit
@@ -579,16 +589,17 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
     has_noise = noise.shape[0] > 0
     count, diverged = 0, False
     x_div, xdot_div = np.zeros(3), np.zeros(3)
+    ws, wk = _workspace(nv), _workspace(nv)  # the sample's and the stages' work arrays
     for i in range(steps + 1):
         if i == i_switch:
             x_d = xd1
-        x, J, jdqd, M, b, g = _dyn(mdl, q, qd)
+        x, J, jdqd, M, b, g = _dyn(mdl, q, qd, ws)
         xdot = _mv(J, qd)
         delta = _dot(nrm, x) - c0
         f = (k * delta) * nrm if delta > 0.0 else np.zeros(3)
         ex = x - x_inf
         if not (_dot(ex, ex) < r2 and _dot(xdot, xdot) < v2max):  # also catches NaN
-            diverged, x_div, xdot_div = True, x, xdot
+            diverged, x_div, xdot_div = True, x.copy(), xdot
             break
         fm = f + noise[i] if has_noise else f
         if alpha < 1.0:
@@ -609,15 +620,15 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
             if s == 0:  # first stage at the sample: reuse the measured kinematics
                 a1 = _solve(M, (tau - _mtv(J, f) if delta > 0.0 else tau) - b)
             else:
-                a1 = _accel(mdl, q, qd, tau, nrm, c0, k)
+                a1 = _accel(mdl, q, qd, tau, nrm, c0, k, wk)
             if rk4:
                 v1 = qd
                 v2 = qd + (0.5 * h) * a1
-                a2 = _accel(mdl, q + (0.5 * h) * v1, v2, tau, nrm, c0, k)
+                a2 = _accel(mdl, q + (0.5 * h) * v1, v2, tau, nrm, c0, k, wk)
                 v3 = qd + (0.5 * h) * a2
-                a3 = _accel(mdl, q + (0.5 * h) * v2, v3, tau, nrm, c0, k)
+                a3 = _accel(mdl, q + (0.5 * h) * v2, v3, tau, nrm, c0, k, wk)
                 v4 = qd + h * a3
-                a4 = _accel(mdl, q + h * v3, v4, tau, nrm, c0, k)
+                a4 = _accel(mdl, q + h * v3, v4, tau, nrm, c0, k, wk)
                 q = q + (h / 6.0) * (v1 + 2.0 * (v2 + v3) + v4)
                 qd = qd + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
             else:
@@ -628,8 +639,8 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
 
 
 @_njit
-def _cont_deriv(mdl, q, qd, integral, x_d, nrm, c0, k, f_d, law, gains, inv_md):  # noqa: ANN001, ANN202
-    x, J, jdqd, M, b, g = _dyn(mdl, q, qd)
+def _cont_deriv(mdl, q, qd, integral, x_d, nrm, c0, k, f_d, law, gains, inv_md, ws):  # noqa: ANN001, ANN202
+    x, J, jdqd, M, b, g = _dyn(mdl, q, qd, ws)
     delta = _dot(nrm, x) - c0
     f = (k * delta) * nrm if delta > 0.0 else np.zeros(3)
     tau = _law(law, gains, f_d, inv_md, x, J, _mv(J, qd), f, integral, x_d, jdqd, M, b, g)
@@ -648,16 +659,17 @@ def _continuous(mdl, q0, qd0, integral0, xd0, xd1, t_switch, nrm, c0, k, f_d, x_
     q, qd, integral = q0.copy(), qd0.copy(), integral0.copy()
     count, diverged = 0, False
     x_div, xdot_div = np.zeros(3), np.zeros(3)
+    ws, wk = _workspace(nv), _workspace(nv)  # the sample's and the stages' work arrays
     for i in range(steps + 1):
         t = i * h
         x_d = xd1 if t >= t_switch - 1e-12 else xd0
-        x, J, jdqd, M, b, g = _dyn(mdl, q, qd)
+        x, J, jdqd, M, b, g = _dyn(mdl, q, qd, ws)
         xdot = _mv(J, qd)
         delta = _dot(nrm, x) - c0
         f = (k * delta) * nrm if delta > 0.0 else np.zeros(3)
         ex = x - x_inf
         if not (_dot(ex, ex) < r2 and _dot(xdot, xdot) < v2max):  # also catches NaN
-            diverged, x_div, xdot_div = True, x, xdot
+            diverged, x_div, xdot_div = True, x.copy(), xdot
             break
         tau = _law(law, gains, f_d, inv_md, x, J, xdot, f, integral, x_d, jdqd, M, b, g)
         t_o[i] = t
@@ -671,13 +683,13 @@ def _continuous(mdl, q0, qd0, integral0, xd0, xd1, t_switch, nrm, c0, k, f_d, x_
             v1 = qd
             v2 = qd + (0.5 * h) * a1
             a2, i2 = _cont_deriv(mdl, q + (0.5 * h) * v1, v2, integral + (0.5 * h) * i1, x_d,
-                                 nrm, c0, k, f_d, law, gains, inv_md)
+                                 nrm, c0, k, f_d, law, gains, inv_md, wk)
             v3 = qd + (0.5 * h) * a2
             a3, i3 = _cont_deriv(mdl, q + (0.5 * h) * v2, v3, integral + (0.5 * h) * i2, x_d,
-                                 nrm, c0, k, f_d, law, gains, inv_md)
+                                 nrm, c0, k, f_d, law, gains, inv_md, wk)
             v4 = qd + h * a3
             a4, i4 = _cont_deriv(mdl, q + h * v3, v4, integral + h * i3, x_d,
-                                 nrm, c0, k, f_d, law, gains, inv_md)
+                                 nrm, c0, k, f_d, law, gains, inv_md, wk)
             q = q + (h / 6.0) * (v1 + 2.0 * (v2 + v3) + v4)
             qd = qd + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
             integral = integral + (h / 6.0) * (i1 + 2.0 * (i2 + i3) + i4)
