@@ -2,11 +2,25 @@
 
 Rows:
 
-* our digital run (zero-order hold, T = 1 ms, fixed-step RK4 and semi-implicit Euler):
-  wall time and real-time factor (simulated / wall), target >= 50x; the peer for the
-  digital loop is the same controller with the plant integrated by ``solve_ivp`` (RK45)
-  sample by sample over each hold interval (what a zero-order hold needs with scipy),
-  ratio = peer wall / our wall;
+* the default UR5 run (5 s, T = 1 ms zero-order hold, RK4, contact at 1e4 N/m, law (16))
+  on the compiled core (:mod:`lyapforce._fastsim`, what ``simulate`` picks by default),
+  target >= 100x real time, against three peers running the same law from the same state,
+  each its own row with ratio = peer wall / compiled wall and the distance of its final
+  position from the compiled run's in the note:
+
+  - the Python loop around Pinocchio (``engine="python"``, the reference implementation;
+    a row comparing the project with itself, labelled so), whose whole trajectories must
+    match the compiled core's to 1e-9 (max norm relative to the Python trajectory);
+  - ``scipy.integrate.solve_ivp`` (RK45) sample by sample over each hold interval (what a
+    zero-order hold needs with scipy), with Pinocchio's dynamics;
+  - MuJoCo (the optional ``bench`` extra; the row says so and is skipped when it is absent)
+    with the same 3-DOF UR5 built from the parameters exported from the Pinocchio model,
+    its own RK4 at 1 ms with the torque held over the step, the law in Python and the
+    plane's force added at every RK4 stage by a passive-force callback; target: the
+    compiled core >= 3x faster;
+* the first-call compile time of the kernels (a fresh numba cache) and the load time of
+  the cached kernels in a new process;
+* the same digital run with semi-implicit Euler (compiled), peer the Python loop;
 * our continuous-time run (RK4, h = 1 ms) against the peer -- the same continuous
   closed loop (law (16) on the joint-space plant with unilateral contact) integrated by
   :func:`scipy.integrate.solve_ivp` (RK45, rtol 1e-6, atol 1e-9) -- as a ratio
@@ -25,6 +39,7 @@ import numpy as np
 from _row import Row
 from scipy.integrate import solve_ivp
 
+from lyapforce import _fastsim
 from lyapforce.robots import load_robot
 from lyapforce.simulate import equilibrium, simulate
 from lyapforce.spec import Gains, default_problem
@@ -32,7 +47,12 @@ from lyapforce.spec import Gains, default_problem
 #: Gains certified for the UR5 default (checked in tests/test_simulate.py).
 GAINS = Gains(kp=5000.0, kd=500.0, kf=2.0, ki=10.0)
 DURATION = 5.0
-TARGET_RTF = 50.0
+TARGET_RTF = 100.0
+#: The compiled core against MuJoCo running the same law.
+TARGET_MUJOCO = 3.0
+#: Trajectories of the compiled core and the Python loop (max norm, relative).
+TRAJ_RTOL = 1e-9
+TRAJECTORIES = ("q", "qd", "x", "xdot", "f", "u", "tau", "force_integral")
 
 
 #: Best CPU time of this process seen by the last :func:`_best` call, s (the machine is
@@ -108,6 +128,120 @@ def _peer_digital(problem, robot, q0: np.ndarray, T: float = 1e-3) -> tuple[floa
     return wall, robot.fk(y[:3])
 
 
+def _mujoco_xml(model: _fastsim.CompiledModel) -> str:
+    """MJCF of a chain from the parameters exported from Pinocchio (same bodies, axes, inertias)."""
+    import mujoco
+
+    ints, _, axis, rot, trans, mass, com, inertia, armature, frame, grav = model.arrays[:11]
+    n = ints.shape[0]
+
+    def v(*xs) -> str:  # noqa: ANN002
+        return " ".join(f"{float(x):.17g}" for x in np.ravel(xs))
+
+    def body(i: int) -> str:
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rot[i]).ravel())
+        I = inertia[i]
+        kind = "hinge" if ints[i, 1] == 0 else "slide"
+        kids = "".join(body(j) for j in range(n) if ints[j, 0] == i)
+        site = (f'<site name="op" pos="{v(frame[1:4])}"/>'
+                if int(frame[0]) == i else "")
+        return (
+            f'<body name="b{i}" pos="{v(trans[i])}" quat="{v(quat)}">'
+            f'<joint name="j{i}" type="{kind}" axis="{v(axis[i])}" '
+            f'armature="{v(armature[i])}" damping="0" limited="false"/>'
+            f'<inertial pos="{v(com[i])}" mass="{v(mass[i])}" '
+            f'fullinertia="{v(I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2])}"/>'
+            f"{site}{kids}</body>"
+        )
+
+    roots = "".join(body(i) for i in range(n) if ints[i, 0] < 0)
+    return (
+        f'<mujoco><option timestep="1e-3" integrator="RK4" gravity="{v(grav)}">'
+        '<flag contact="disable"/></option>'
+        f"<worldbody>{roots}</worldbody></mujoco>"
+    )
+
+
+def _peer_mujoco(problem, robot, q0: np.ndarray, T: float = 1e-3) -> tuple[float, np.ndarray]:
+    """Law (16) with ZOH on MuJoCo's RK4; the plane's force by a passive-force callback."""
+    import mujoco
+
+    env, g = problem.environment, GAINS
+    n, x0, k = env.n, env.x0, env.stiffness
+    c0 = float(n @ x0)
+    f_d = problem.task.force * n
+    x_d = np.array(problem.task.position)
+    m = mujoco.MjModel.from_xml_string(_mujoco_xml(_fastsim.export_model(robot)))
+    m.opt.timestep = T
+    d, dg = mujoco.MjData(m), mujoco.MjData(m)  # dg: q̇ = 0, for g(q)
+    sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "op")
+    jac_cb = np.zeros((3, m.nv))
+
+    def passive(m, d) -> None:  # every RK4 stage: f = k max(0, n^T(x - x0)) n on the plane
+        delta = float(n @ d.site_xpos[sid]) - c0
+        if delta > 0.0:
+            mujoco.mj_jacSite(m, d, jac_cb, None, sid)
+            d.qfrc_passive[:] -= (k * delta) * (jac_cb.T @ n)
+
+    jac, grav = np.zeros((3, m.nv)), np.zeros(m.nv)
+    integ = np.zeros(3)
+    d.qpos[:] = q0
+    d.qvel[:] = 0.0
+    mujoco.set_mjcb_passive(passive)
+    try:
+        t0 = time.perf_counter()
+        for _ in range(int(round(DURATION / T))):
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            x = d.site_xpos[sid].copy()
+            mujoco.mj_jacSite(m, d, jac, None, sid)
+            xdot = jac @ d.qvel
+            delta = float(n @ x) - c0
+            f = (k * delta) * n if delta > 0.0 else np.zeros(3)
+            dg.qpos[:] = d.qpos
+            mujoco.mj_kinematics(m, dg)
+            mujoco.mj_comPos(m, dg)
+            mujoco.mj_comVel(m, dg)
+            mujoco.mj_rne(m, dg, 0, grav)
+            v = g.kp * (x_d - x) - g.kd * xdot + (1.0 + g.kf) * f_d - g.kf * f + g.ki * integ
+            d.qfrc_applied[:] = jac.T @ v + grav
+            integ = integ + T * (f_d - f)
+            mujoco.mj_step(m, d)
+        wall = time.perf_counter() - t0
+    finally:
+        mujoco.set_mjcb_passive(None)
+    mujoco.mj_kinematics(m, d)
+    return wall, d.site_xpos[sid].copy()
+
+
+def _compile_times() -> tuple[float, float]:
+    """Seconds to compile the kernels with an empty numba cache, and to load them from it."""
+    import os
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    code = "from lyapforce import _fastsim; print(_fastsim.warm_up())"
+    root = str(Path(__file__).resolve().parent.parent)
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache,
+               "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
+        times = [float(subprocess.run([sys.executable, "-c", code], env=env, check=True,
+                                      capture_output=True, text=True).stdout.split()[-1])
+                 for _ in range(2)]
+    return times[0], times[1]
+
+
+def _max_rel(a, b) -> float:
+    worst = 0.0
+    for name in TRAJECTORIES:
+        x, y = getattr(a, name), getattr(b, name)
+        worst = max(worst, float(np.max(np.abs(x - y)) / max(np.max(np.abs(x)), 1e-300)))
+    return worst
+
+
 def _campaign_rate(problem, workers: int, runs: int) -> float:
     from dask.distributed import LocalCluster
 
@@ -131,37 +265,80 @@ def rows() -> list[Row]:
     robot = load_robot(problem.robot)
     out: list[Row] = []
 
-    results, cpus = {}, {}
-    for integ in ("rk4", "semi-implicit"):
-        results[integ] = _best(lambda integ=integ: simulate(
-            problem, GAINS, scenario="contact", robot=robot, duration=DURATION,
-            sample_period=1e-3, integrator=integ, compute_lyapunov=False), repeat=5)
-        cpus[integ] = _LAST_CPU[0]
-    res = results["rk4"][1]
-    wall_pd, x_pd = _peer_digital(problem, robot, res.q[0])
-    for integ, (wall, r) in results.items():
-        rtf = DURATION / wall
-        note = (f"wall {wall * 1e3:.0f} ms (CPU {cpus[integ] * 1e3:.0f} ms: {DURATION / cpus[integ]:.0f}x on CPU "
-                f"time) for {int(DURATION / 1e-3)} samples; converged={r.metrics.converged}")
-        if integ == "rk4":
-            note += (f"; ratio = solve_ivp-per-sample wall / ours ({wall_pd * 1e3:.0f} ms / {wall * 1e3:.0f} ms), "
-                     f"|x_end ours - peer| = {np.linalg.norm(r.x[-1] - x_pd):.1e} m")
+    def run(engine: str, integrator: str = "rk4"):
+        return simulate(problem, GAINS, scenario="contact", robot=robot, duration=DURATION,
+                        sample_period=1e-3, integrator=integrator, compute_lyapunov=False,
+                        engine=engine)
+
+    run("compiled")  # compile or load the kernels before timing
+    wall_c, res_c = _best(lambda: run("compiled"), repeat=7)
+    cpu_c = _LAST_CPU[0]
+    assert res_c.summary.engine == "compiled"
+    q0, x_c = res_c.q[0], res_c.x[-1]
+    rtf = DURATION / wall_c
+    out.append(Row(
+        "simulate UR5 contact 5 s, T=1 ms ZOH, RK4, compiled core", rtf, "x real time",
+        target=f">= {TARGET_RTF:g}x", met=rtf >= TARGET_RTF,
+        note=(f"wall {wall_c * 1e3:.1f} ms (CPU {cpu_c * 1e3:.1f} ms: {DURATION / cpu_c:.0f}x on CPU "
+              f"time) for {int(DURATION / 1e-3)} samples; converged={res_c.metrics.converged}"),
+    ))
+    wall_py, res_py = _best(lambda: run("python"), repeat=3)
+    err = _max_rel(res_py, res_c)
+    out.append(Row(
+        "  peer: the Python loop around Pinocchio (project vs itself)", DURATION / wall_py,
+        "x real time", target=f"trajectories within {TRAJ_RTOL:g}", met=err <= TRAJ_RTOL,
+        ratio=wall_py / wall_c,
+        note=(f"ratio = Python wall / compiled ({wall_py * 1e3:.0f} ms / {wall_c * 1e3:.1f} ms); "
+              f"max over samples and trajectories of |python - compiled| / max|python| = {err:.1e}"),
+    ))
+    wall_pd, x_pd = _peer_digital(problem, robot, q0)
+    out.append(Row(
+        "  peer: solve_ivp RK45 sample by sample (Pinocchio dynamics)", DURATION / wall_pd,
+        "x real time", ratio=wall_pd / wall_c,
+        note=(f"ratio = solve_ivp wall / compiled ({wall_pd * 1e3:.0f} ms / {wall_c * 1e3:.1f} ms); "
+              f"|x_end compiled - peer| = {np.linalg.norm(x_c - x_pd):.1e} m (RK45 rtol 1e-6)"),
+    ))
+    try:
+        import mujoco
+    except ImportError:
+        out.append(Row("  peer: MuJoCo, same law (skipped)", float("nan"), "x real time",
+                       note="mujoco not installed: pip install 'lyapforce[bench]'"))
+    else:
+        wall_mj, x_mj = min((_peer_mujoco(problem, robot, q0) for _ in range(3)), key=lambda r: r[0])
+        ratio = wall_mj / wall_c
         out.append(Row(
-            f"simulate UR5 contact 5 s, T=1 ms ZOH, {integ}", rtf, "x real time",
-            target=f">= {TARGET_RTF:g}x", met=rtf >= TARGET_RTF,
-            ratio=wall_pd / wall if integ == "rk4" else None, note=note,
+            f"  peer: MuJoCo {mujoco.__version__} RK4, same law in Python", DURATION / wall_mj,
+            "x real time", target=f"compiled >= {TARGET_MUJOCO:g}x", met=ratio >= TARGET_MUJOCO,
+            ratio=ratio,
+            note=(f"ratio = MuJoCo wall / compiled ({wall_mj * 1e3:.0f} ms / {wall_c * 1e3:.1f} ms); "
+                  f"|x_end compiled - MuJoCo| = {np.linalg.norm(x_c - x_mj):.1e} m; model built "
+                  "from the parameters exported from Pinocchio"),
         ))
+    t_compile, t_load = _compile_times()
+    out.append(Row(
+        "compiled core: first-call compile (empty numba cache)", t_compile, "s",
+        note=f"paid once per installation (cache=True); loading the cached kernels in a new "
+             f"process: {t_load:.2f} s",
+    ))
+    wall_si, res_si = _best(lambda: run("compiled", "semi-implicit"), repeat=5)
+    wall_si_py, _ = _best(lambda: run("python", "semi-implicit"), repeat=3)
+    out.append(Row(
+        "simulate UR5 contact 5 s, T=1 ms ZOH, semi-implicit, compiled core", DURATION / wall_si,
+        "x real time", ratio=wall_si_py / wall_si,
+        note=(f"ratio = Python loop wall / compiled ({wall_si_py * 1e3:.0f} ms / {wall_si * 1e3:.1f} ms; "
+              f"project vs itself); converged={res_si.metrics.converged}"),
+    ))
 
     # Continuous time: ours (fixed-step RK4, h = 1 ms) against solve_ivp on the same loop.
     wall_c, res_c = _best(lambda: simulate(
         problem, GAINS, scenario="contact", robot=robot, duration=DURATION, sample_period=0.0,
         step=1e-3, compute_lyapunov=False))
-    q0 = res_c.q[0]
     wall_p, x_peer = min((_peer(problem, robot, q0) for _ in range(2)), key=lambda r: r[0])
     x_inf, _ = equilibrium(problem.environment.n, problem.environment.x0, problem.environment.stiffness,
                            np.array(problem.task.position), problem.task.force)
     out.append(Row(
-        "simulate UR5 contact 5 s, continuous, RK4 h=1 ms", DURATION / wall_c, "x real time",
+        f"simulate UR5 contact 5 s, continuous, RK4 h=1 ms, {res_c.summary.engine}", DURATION / wall_c,
+        "x real time",
         ratio=wall_p / wall_c,
         note=(f"ratio = solve_ivp RK45 wall / ours ({wall_p * 1e3:.0f} ms / {wall_c * 1e3:.0f} ms); "
               f"|x_end ours - peer| = {np.linalg.norm(res_c.x[-1] - x_peer):.1e} m, "

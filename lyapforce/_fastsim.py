@@ -56,7 +56,7 @@ __all__ = [
 try:  # numba is a core dependency; this only keeps the module importable without it.
     import numba
 
-    _njit = numba.njit(cache=True, nogil=True)
+    _njit = numba.njit(cache=True, nogil=True, error_model="numpy")
     HAVE_NUMBA = True
 except ImportError:  # pragma: no cover - numba is a core dependency
     HAVE_NUMBA = False
@@ -327,13 +327,16 @@ def _rigid(out: Array, a0: Array, wd: Array, w: Array, r: Array) -> None:
 
 @_njit
 def _workspace(n: int):  # noqa: ANN202 - numba tuple
-    """Work arrays of :func:`_chain` for ``n`` joints, allocated once per run."""
-    return (np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)),
-            np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3, 3)),
-            np.eye(3), np.zeros(3), np.empty(3), np.empty((3, 3)), np.empty((3, 3)),
-            np.empty(3), np.empty((n, 3)), np.empty((n, 3)), np.empty(n), np.empty(3),
-            np.empty(3), np.empty((n, n)), np.empty(n), np.empty((3, n)), np.empty((3, n)),
-            np.empty((3, n)), np.empty(3), np.empty((3, n)), np.empty(3), np.empty((n, n)))
+    """Work arrays of :func:`_chain` for ``n`` joints, allocated once per run.
+
+    Placements, velocities and accelerations have ``n + 1`` rows: row 0 is the base.
+    """
+    return (np.empty((n + 1, 3, 3)), np.empty((n + 1, 3)), np.empty((n, 3)), np.empty((n + 1, 3)),
+            np.empty((n + 1, 3)), np.empty((n + 1, 3)), np.empty((n, 3)), np.empty((n, 3, 3)),
+            np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty((n, 3)), np.empty((n, 3)),
+            np.empty(n), np.empty(3), np.empty((n, n)), np.empty(n), np.empty((3, n)),
+            np.empty((3, n)), np.empty((3, n)), np.empty(3), np.empty((3, n)), np.empty(3),
+            np.empty((n, n)))
 
 
 @_njit
@@ -341,95 +344,112 @@ def _chain(mdl, q: Array, qd: Array, ws):  # noqa: ANN001, ANN202 - numba tuple
     """``(x, J, J̇q̇, B_Q, b, g_Q)`` of a chain at ``(q, q̇)``, see the module docstring.
 
     Written with scalar loops into the work arrays ``ws`` (:func:`_workspace`), which also
-    hold the results: allocating the small temporaries of vector expressions costs more
-    than the arithmetic.
+    hold the results: allocating the small temporaries of vector expressions, or even
+    taking views of rows, costs more than the arithmetic.
     """
     ints, anc, axis, rot, trans = mdl[0], mdl[1], mdl[2], mdl[3], mdl[4]
     mass, com, inertia, armature, frame, grav = mdl[5], mdl[6], mdl[7], mdl[8], mdl[9], mdl[10]
     n = ints.shape[0]
+    # R, p, w, wd, acc: row 0 the base, row i + 1 joint i
     R, p, z, w, wd, acc, c, Iw = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5], ws[6], ws[7]
-    eye, zero, base_acc, RS, RI, r = ws[8], ws[9], ws[10], ws[11], ws[12], ws[13]
+    RS, X, r = ws[8], ws[9], ws[10]
     for a in range(3):
-        base_acc[a] = -grav[a]
+        for b_ in range(3):
+            R[0, a, b_] = 1.0 if a == b_ else 0.0
+        p[0, a] = 0.0
+        w[0, a] = 0.0
+        wd[0, a] = 0.0
+        acc[0, a] = -grav[a]
     # forward pass: placements, axes, velocities and accelerations at q̈ = 0, base at -g
     for i in range(n):
-        lam, kind, vi = ints[i, 0], ints[i, 1], ints[i, 2]
-        if lam >= 0:
-            Rl, pl, wl, wdl, al = R[lam], p[lam], w[lam], wd[lam], acc[lam]
-        else:
-            Rl, pl, wl, wdl, al = eye, zero, zero, zero, base_acc
-        ax = axis[i]
+        lam, kind, vi = ints[i, 0] + 1, ints[i, 1], ints[i, 2]
+        k = i + 1
         for a in range(3):
             for b_ in range(3):
-                RS[a, b_] = Rl[a, 0] * rot[i, 0, b_] + Rl[a, 1] * rot[i, 1, b_] + Rl[a, 2] * rot[i, 2, b_]
+                RS[a, b_] = R[lam, a, 0] * rot[i, 0, b_] + R[lam, a, 1] * rot[i, 1, b_] + R[lam, a, 2] * rot[i, 2, b_]
         for a in range(3):
-            z[i, a] = RS[a, 0] * ax[0] + RS[a, 1] * ax[1] + RS[a, 2] * ax[2]
-            p[i, a] = pl[a] + Rl[a, 0] * trans[i, 0] + Rl[a, 1] * trans[i, 1] + Rl[a, 2] * trans[i, 2]
+            z[i, a] = RS[a, 0] * axis[i, 0] + RS[a, 1] * axis[i, 1] + RS[a, 2] * axis[i, 2]
+            p[k, a] = p[lam, a] + R[lam, a, 0] * trans[i, 0] + R[lam, a, 1] * trans[i, 1] + R[lam, a, 2] * trans[i, 2]
         qi, qdi = q[vi], qd[vi]
         if kind == 0:
-            X = _rotation(ax, qi, RI)
+            _rotation(axis[i], qi, X)
             for a in range(3):
                 for b_ in range(3):
-                    R[i, a, b_] = RS[a, 0] * X[0, b_] + RS[a, 1] * X[1, b_] + RS[a, 2] * X[2, b_]
+                    R[k, a, b_] = RS[a, 0] * X[0, b_] + RS[a, 1] * X[1, b_] + RS[a, 2] * X[2, b_]
         else:
             for a in range(3):
-                p[i, a] += z[i, a] * qi
+                p[k, a] += z[i, a] * qi
                 for b_ in range(3):
-                    R[i, a, b_] = RS[a, b_]
-        for a in range(3):
-            r[a] = p[i, a] - pl[a]
-        _rigid(acc[i], al, wdl, wl, r)
+                    R[k, a, b_] = RS[a, b_]
+        r0, r1, r2 = p[k, 0] - p[lam, 0], p[k, 1] - p[lam, 1], p[k, 2] - p[lam, 2]
+        w0, w1, w2 = w[lam, 0], w[lam, 1], w[lam, 2]
+        e0, e1, e2 = wd[lam, 0], wd[lam, 1], wd[lam, 2]
+        c0 = w1 * r2 - w2 * r1  # ω_λ × r
+        c1 = w2 * r0 - w0 * r2
+        c2 = w0 * r1 - w1 * r0
+        acc[k, 0] = acc[lam, 0] + e1 * r2 - e2 * r1 + w1 * c2 - w2 * c1
+        acc[k, 1] = acc[lam, 1] + e2 * r0 - e0 * r2 + w2 * c0 - w0 * c2
+        acc[k, 2] = acc[lam, 2] + e0 * r1 - e1 * r0 + w0 * c1 - w1 * c0
         zq0, zq1, zq2 = z[i, 0] * qdi, z[i, 1] * qdi, z[i, 2] * qdi
-        cx0 = wl[1] * zq2 - wl[2] * zq1  # ω_λ × z_i q̇_i
-        cx1 = wl[2] * zq0 - wl[0] * zq2
-        cx2 = wl[0] * zq1 - wl[1] * zq0
+        cx0 = w1 * zq2 - w2 * zq1  # ω_λ × z_i q̇_i
+        cx1 = w2 * zq0 - w0 * zq2
+        cx2 = w0 * zq1 - w1 * zq0
         if kind == 0:
-            w[i, 0], w[i, 1], w[i, 2] = wl[0] + zq0, wl[1] + zq1, wl[2] + zq2
-            wd[i, 0], wd[i, 1], wd[i, 2] = wdl[0] + cx0, wdl[1] + cx1, wdl[2] + cx2
+            w[k, 0], w[k, 1], w[k, 2] = w0 + zq0, w1 + zq1, w2 + zq2
+            wd[k, 0], wd[k, 1], wd[k, 2] = e0 + cx0, e1 + cx1, e2 + cx2
         else:
-            for a in range(3):
-                w[i, a] = wl[a]
-                wd[i, a] = wdl[a]
-            acc[i, 0] += 2.0 * cx0
-            acc[i, 1] += 2.0 * cx1
-            acc[i, 2] += 2.0 * cx2
-        Ri = R[i]
+            w[k, 0], w[k, 1], w[k, 2] = w0, w1, w2
+            wd[k, 0], wd[k, 1], wd[k, 2] = e0, e1, e2
+            acc[k, 0] += 2.0 * cx0
+            acc[k, 1] += 2.0 * cx1
+            acc[k, 2] += 2.0 * cx2
         for a in range(3):
-            c[i, a] = p[i, a] + Ri[a, 0] * com[i, 0] + Ri[a, 1] * com[i, 1] + Ri[a, 2] * com[i, 2]
-            for b_ in range(3):
-                RI[a, b_] = (Ri[a, 0] * inertia[i, 0, b_] + Ri[a, 1] * inertia[i, 1, b_]
-                             + Ri[a, 2] * inertia[i, 2, b_])
+            c[i, a] = p[k, a] + R[k, a, 0] * com[i, 0] + R[k, a, 1] * com[i, 1] + R[k, a, 2] * com[i, 2]
+            for b_ in range(3):  # X = R I (scratch), then Iw = R I R^T
+                X[a, b_] = (R[k, a, 0] * inertia[i, 0, b_] + R[k, a, 1] * inertia[i, 1, b_]
+                            + R[k, a, 2] * inertia[i, 2, b_])
         for a in range(3):
             for b_ in range(3):
-                Iw[i, a, b_] = RI[a, 0] * Ri[b_, 0] + RI[a, 1] * Ri[b_, 1] + RI[a, 2] * Ri[b_, 2]
+                Iw[i, a, b_] = X[a, 0] * R[k, b_, 0] + X[a, 1] * R[k, b_, 1] + X[a, 2] * R[k, b_, 2]
     # backward pass (RNEA): forces and moments about the joint origins, then b = C_Q q̇ + g_Q
-    f, mom, b, ac, Iww = ws[14], ws[15], ws[16], ws[17], ws[18]
-    f[:] = 0.0
-    mom[:] = 0.0
+    f, mom, b = ws[11], ws[12], ws[13]
+    for i in range(n):
+        for a in range(3):
+            f[i, a] = 0.0
+            mom[i, a] = 0.0
     for i in range(n - 1, -1, -1):
-        for a in range(3):
-            r[a] = c[i, a] - p[i, a]
-        _rigid(ac, acc[i], wd[i], w[i], r)
-        wi, wdi, I = w[i], wd[i], Iw[i]
-        for a in range(3):
-            Iww[a] = I[a, 0] * wi[0] + I[a, 1] * wi[1] + I[a, 2] * wi[2]
-        F0, F1, F2 = mass[i] * ac[0], mass[i] * ac[1], mass[i] * ac[2]
+        k = i + 1
+        r0, r1, r2 = c[i, 0] - p[k, 0], c[i, 1] - p[k, 1], c[i, 2] - p[k, 2]
+        w0, w1, w2 = w[k, 0], w[k, 1], w[k, 2]
+        e0, e1, e2 = wd[k, 0], wd[k, 1], wd[k, 2]
+        c0 = w1 * r2 - w2 * r1
+        c1 = w2 * r0 - w0 * r2
+        c2 = w0 * r1 - w1 * r0
+        mi = mass[i]
+        F0 = mi * (acc[k, 0] + e1 * r2 - e2 * r1 + w1 * c2 - w2 * c1)
+        F1 = mi * (acc[k, 1] + e2 * r0 - e0 * r2 + w2 * c0 - w0 * c2)
+        F2 = mi * (acc[k, 2] + e0 * r1 - e1 * r0 + w0 * c1 - w1 * c0)
+        I00, I01, I02 = Iw[i, 0, 0], Iw[i, 0, 1], Iw[i, 0, 2]
+        I10, I11, I12 = Iw[i, 1, 0], Iw[i, 1, 1], Iw[i, 1, 2]
+        I20, I21, I22 = Iw[i, 2, 0], Iw[i, 2, 1], Iw[i, 2, 2]
+        h0 = I00 * w0 + I01 * w1 + I02 * w2  # I ω
+        h1 = I10 * w0 + I11 * w1 + I12 * w2
+        h2 = I20 * w0 + I21 * w1 + I22 * w2
         f[i, 0] += F0
         f[i, 1] += F1
         f[i, 2] += F2
         # N = I ω̇ + ω × I ω, plus r × F to move it to the joint origin
-        mom[i, 0] += (I[0, 0] * wdi[0] + I[0, 1] * wdi[1] + I[0, 2] * wdi[2]
-                      + wi[1] * Iww[2] - wi[2] * Iww[1] + r[1] * F2 - r[2] * F1)
-        mom[i, 1] += (I[1, 0] * wdi[0] + I[1, 1] * wdi[1] + I[1, 2] * wdi[2]
-                      + wi[2] * Iww[0] - wi[0] * Iww[2] + r[2] * F0 - r[0] * F2)
-        mom[i, 2] += (I[2, 0] * wdi[0] + I[2, 1] * wdi[1] + I[2, 2] * wdi[2]
-                      + wi[0] * Iww[1] - wi[1] * Iww[0] + r[0] * F1 - r[1] * F0)
+        mom[i, 0] += I00 * e0 + I01 * e1 + I02 * e2 + w1 * h2 - w2 * h1 + r1 * F2 - r2 * F1
+        mom[i, 1] += I10 * e0 + I11 * e1 + I12 * e2 + w2 * h0 - w0 * h2 + r2 * F0 - r0 * F2
+        mom[i, 2] += I20 * e0 + I21 * e1 + I22 * e2 + w0 * h1 - w1 * h0 + r0 * F1 - r1 * F0
         vi = ints[i, 2]
-        src = mom[i] if ints[i, 1] == 0 else f[i]
-        b[vi] = z[i, 0] * src[0] + z[i, 1] * src[1] + z[i, 2] * src[2]
+        if ints[i, 1] == 0:
+            b[vi] = z[i, 0] * mom[i, 0] + z[i, 1] * mom[i, 1] + z[i, 2] * mom[i, 2]
+        else:
+            b[vi] = z[i, 0] * f[i, 0] + z[i, 1] * f[i, 1] + z[i, 2] * f[i, 2]
         lam = ints[i, 0]
         if lam >= 0:
-            d0, d1, d2 = p[i, 0] - p[lam, 0], p[i, 1] - p[lam, 1], p[i, 2] - p[lam, 2]
+            d0, d1, d2 = p[k, 0] - p[lam + 1, 0], p[k, 1] - p[lam + 1, 1], p[k, 2] - p[lam + 1, 2]
             fi0, fi1, fi2 = f[i, 0], f[i, 1], f[i, 2]
             f[lam, 0] += fi0
             f[lam, 1] += fi1
@@ -438,9 +458,11 @@ def _chain(mdl, q: Array, qd: Array, ws):  # noqa: ANN001, ANN202 - numba tuple
             mom[lam, 1] += mom[i, 1] + d2 * fi0 - d0 * fi2
             mom[lam, 2] += mom[i, 2] + d0 * fi1 - d1 * fi0
     # B_Q and g_Q from the bodies' centre-of-mass Jacobians
-    M, g, Jv, Jw, IJw = ws[19], ws[20], ws[21], ws[22], ws[23]
-    M[:] = 0.0
-    g[:] = 0.0
+    M, g, Jv, Jw, IJw = ws[15], ws[16], ws[17], ws[18], ws[19]
+    for j in range(n):
+        g[j] = 0.0
+        for m in range(n):
+            M[j, m] = 0.0
     for bd in range(n):
         for j in range(n):
             vj = ints[j, 2]
@@ -449,7 +471,7 @@ def _chain(mdl, q: Array, qd: Array, ws):  # noqa: ANN001, ANN202 - numba tuple
                 Jw[a, vj] = 0.0
             if anc[bd, j] == 1:
                 if ints[j, 1] == 0:
-                    r0, r1, r2 = c[bd, 0] - p[j, 0], c[bd, 1] - p[j, 1], c[bd, 2] - p[j, 2]
+                    r0, r1, r2 = c[bd, 0] - p[j + 1, 0], c[bd, 1] - p[j + 1, 1], c[bd, 2] - p[j + 1, 2]
                     Jv[0, vj] = z[j, 1] * r2 - z[j, 2] * r1
                     Jv[1, vj] = z[j, 2] * r0 - z[j, 0] * r2
                     Jv[2, vj] = z[j, 0] * r1 - z[j, 1] * r0
@@ -458,10 +480,9 @@ def _chain(mdl, q: Array, qd: Array, ws):  # noqa: ANN001, ANN202 - numba tuple
                 else:
                     for a in range(3):
                         Jv[a, vj] = z[j, a]
-        I = Iw[bd]
         for a in range(3):
             for j in range(n):
-                IJw[a, j] = I[a, 0] * Jw[0, j] + I[a, 1] * Jw[1, j] + I[a, 2] * Jw[2, j]
+                IJw[a, j] = Iw[bd, a, 0] * Jw[0, j] + Iw[bd, a, 1] * Jw[1, j] + Iw[bd, a, 2] * Jw[2, j]
         mb = mass[bd]
         for j in range(n):
             g[j] -= mb * (Jv[0, j] * grav[0] + Jv[1, j] * grav[1] + Jv[2, j] * grav[2])
@@ -473,16 +494,17 @@ def _chain(mdl, q: Array, qd: Array, ws):  # noqa: ANN001, ANN202 - numba tuple
     for i in range(n):
         M[ints[i, 2], ints[i, 2]] += armature[i]
     # the operational point: x, J and J̇ q̇ (its acceleration at q̈ = 0, gravity offset removed)
-    jf = int(frame[0])
-    x, J, jdqd = ws[24], ws[25], ws[26]
-    J[:] = 0.0
+    jf = int(frame[0]) + 1
+    x, J, jdqd = ws[20], ws[21], ws[22]
     for a in range(3):
         x[a] = p[jf, a] + R[jf, a, 0] * frame[1] + R[jf, a, 1] * frame[2] + R[jf, a, 2] * frame[3]
+        for j in range(n):
+            J[a, j] = 0.0
     for j in range(n):
-        if anc[jf, j] == 1:
+        if anc[jf - 1, j] == 1:
             vj = ints[j, 2]
             if ints[j, 1] == 0:
-                r0, r1, r2 = x[0] - p[j, 0], x[1] - p[j, 1], x[2] - p[j, 2]
+                r0, r1, r2 = x[0] - p[j + 1, 0], x[1] - p[j + 1, 1], x[2] - p[j + 1, 2]
                 J[0, vj] = z[j, 1] * r2 - z[j, 2] * r1
                 J[1, vj] = z[j, 2] * r0 - z[j, 0] * r2
                 J[2, vj] = z[j, 0] * r1 - z[j, 1] * r0
@@ -560,7 +582,7 @@ def _accel(mdl, q: Array, qd: Array, tau: Array, nrm: Array, c0: float, k: float
     """Joint accelerations of the plant with the plane's force, eq. (1)."""
     x, J, jdqd, M, b, g = _dyn(mdl, q, qd, ws)
     n = b.shape[0]
-    Mw = ws[27]
+    Mw = ws[23]
     rhs = np.empty(n)
     kd = k * (_dot(nrm, x) - c0)
     for i in range(n):
@@ -570,6 +592,32 @@ def _accel(mdl, q: Array, qd: Array, tau: Array, nrm: Array, c0: float, k: float
         for j in range(n):
             Mw[i, j] = M[i, j]
     return _solve_in(Mw, rhs)
+
+
+@_njit
+def _rk4_hold(mdl, q, qd, a1, tau, h, nrm, c0, k, wk, stage) -> None:  # noqa: ANN001
+    """One classical RK4 step of the plant with ``tau`` held, updating ``q, q̇`` in place.
+
+    ``v1 = q̇, v2 = q̇ + h/2 a1, v3 = q̇ + h/2 a2, v4 = q̇ + h a3`` with ``a_i`` the
+    accelerations at ``(q + c_i h v_{i-1}, v_i)``, as ``simulate._run_digital`` writes it.
+    """
+    nv = q.shape[0]
+    qs, v2, v3, v4 = stage[0], stage[1], stage[2], stage[3]
+    for j in range(nv):
+        v2[j] = qd[j] + (0.5 * h) * a1[j]
+        qs[j] = q[j] + (0.5 * h) * qd[j]
+    a2 = _accel(mdl, qs, v2, tau, nrm, c0, k, wk)
+    for j in range(nv):
+        v3[j] = qd[j] + (0.5 * h) * a2[j]
+        qs[j] = q[j] + (0.5 * h) * v2[j]
+    a3 = _accel(mdl, qs, v3, tau, nrm, c0, k, wk)
+    for j in range(nv):
+        v4[j] = qd[j] + h * a3[j]
+        qs[j] = q[j] + h * v3[j]
+    a4 = _accel(mdl, qs, v4, tau, nrm, c0, k, wk)
+    for j in range(nv):
+        q[j] = q[j] + (h / 6.0) * (qd[j] + 2.0 * (v2[j] + v3[j]) + v4[j])
+        qd[j] = qd[j] + (h / 6.0) * (a1[j] + 2.0 * (a2[j] + a3[j]) + a4[j])
 
 
 @_njit
@@ -590,6 +638,7 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
     count, diverged = 0, False
     x_div, xdot_div = np.zeros(3), np.zeros(3)
     ws, wk = _workspace(nv), _workspace(nv)  # the sample's and the stages' work arrays
+    stage = np.empty((4, nv))
     for i in range(steps + 1):
         if i == i_switch:
             x_d = xd1
@@ -622,18 +671,11 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
             else:
                 a1 = _accel(mdl, q, qd, tau, nrm, c0, k, wk)
             if rk4:
-                v1 = qd
-                v2 = qd + (0.5 * h) * a1
-                a2 = _accel(mdl, q + (0.5 * h) * v1, v2, tau, nrm, c0, k, wk)
-                v3 = qd + (0.5 * h) * a2
-                a3 = _accel(mdl, q + (0.5 * h) * v2, v3, tau, nrm, c0, k, wk)
-                v4 = qd + h * a3
-                a4 = _accel(mdl, q + h * v3, v4, tau, nrm, c0, k, wk)
-                q = q + (h / 6.0) * (v1 + 2.0 * (v2 + v3) + v4)
-                qd = qd + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
+                _rk4_hold(mdl, q, qd, a1, tau, h, nrm, c0, k, wk, stage)
             else:
-                qd = qd + h * a1
-                q = q + h * qd
+                for j in range(nv):
+                    qd[j] += h * a1[j]
+                    q[j] += h * qd[j]
     return (count, diverged, x_div, xdot_div, t_o, q_o, qd_o, x_o, J_o, xdot_o, f_o, fm_o,
             tau_o, int_o, xd_o)
 
