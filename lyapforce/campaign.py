@@ -4,10 +4,11 @@ One set of gains is designed for a *range* of plants (stiffness in ``[k_min, k_m
 inertia bounds with a robustness factor); a campaign checks that promise by running
 the simulation of :mod:`lyapforce.simulate` on plants drawn from that range and a bit
 beyond: stiffness log-uniform in ``[k_min, k_max]``, the plane tilted about a random
-axis, a payload at the operational point, and a random start. Runs go to a
-``dask.distributed`` cluster: the one at ``scheduler`` when given, else a
-:class:`~dask.distributed.LocalCluster` of worker processes (``workers=0`` runs them
-in this process, without Dask).
+axis, a payload at the operational point, and a random start. Runs go to a pool of
+``workers`` processes on this machine (``workers=0``: in this process), or to a
+``dask.distributed`` cluster when a ``scheduler`` is given or ``executor="dask"`` asks for
+one (a :class:`~dask.distributed.LocalCluster` without a scheduler). The runs depend only
+on the seed: every executor gives the same runs.
 """
 
 from __future__ import annotations
@@ -37,7 +38,12 @@ __all__ = [
     "run_sample",
     "summarize",
     "run_campaign",
+    "EXECUTORS",
 ]
+
+#: Where a campaign's runs execute: "auto" (Dask when a scheduler is given, else a process
+#: pool of ``workers``, or this process when ``workers = 0``), "processes", "serial", "dask".
+EXECUTORS = ("auto", "processes", "serial", "dask")
 
 
 @dataclass(frozen=True)
@@ -215,7 +221,8 @@ class CampaignResult:
     workers : int
         Worker processes used (0: in this process).
     scheduler : str
-        ``"local"``, ``"LocalCluster"`` or the scheduler address.
+        ``"local"`` (this process), ``"processes"`` (a process pool), ``"LocalCluster"`` or
+        the scheduler address.
     """
 
     problem: str
@@ -446,6 +453,7 @@ def run_campaign(
     uncertainty: Uncertainty | None = None,
     show_progress: bool | None = None,
     connect_timeout: float = 10.0,
+    executor: str = "auto",
 ) -> CampaignResult:
     """Run a campaign of closed-loop simulations over sampled uncertainty.
 
@@ -460,11 +468,10 @@ def run_campaign(
     rho : float, optional
         Certificate ρ (for V(t) in continuous-time runs).
     scheduler : str, optional
-        Address of a running Dask scheduler (``tcp://host:8786``); default: start a
-        :class:`~dask.distributed.LocalCluster`.
+        Address of a running Dask scheduler (``tcp://host:8786``); the runs go there.
     workers : int
-        Worker processes of the LocalCluster (one thread each); 0 runs everything in
-        this process without Dask. Ignored when ``scheduler`` is given.
+        Worker processes of the process pool or of the LocalCluster (one thread each); 0
+        runs everything in this process. Ignored when ``scheduler`` is given.
     seed : int
         Seed of the sampling (:func:`sample_campaign`).
     scenario : str
@@ -481,6 +488,11 @@ def run_campaign(
         Progress bar (default: when stderr is a terminal).
     connect_timeout : float
         Seconds to wait for the scheduler at ``scheduler``.
+    executor : {"auto", "processes", "serial", "dask"}
+        ``"auto"``: Dask when ``scheduler`` is given, else a pool of ``workers`` processes
+        on this machine (forked, so they start in milliseconds and share the loaded robot
+        and compiled simulation core), or this process when ``workers = 0``. ``"dask"``
+        without a scheduler starts a LocalCluster of ``workers``. Same seed, same runs.
 
     Returns
     -------
@@ -499,6 +511,8 @@ def run_campaign(
         raise SpecError("controller", f"unknown controller {controller!r}; choose one of {', '.join(CONTROLLERS)}.")
     if int(workers) < 0:
         raise SpecError("workers", f"must be >= 0, got {workers!r}.")
+    if executor not in EXECUTORS:
+        raise SpecError("executor", f"unknown executor {executor!r}; choose one of {', '.join(EXECUTORS)}.")
     if problem.robot is None:
         raise SpecError("robot", "a campaign needs a [robot] table (e.g. name = \"ur5\").")
     # Validate the run settings once, here, before any cluster starts: a bad duration or
@@ -513,11 +527,15 @@ def run_campaign(
     t0 = time.perf_counter()
     results: list[CampaignRun] = []
     with progress_bar(len(samples), "campaign", show=show_progress) as bar:
-        if scheduler is None and int(workers) == 0:
+        if executor == "auto":
+            executor = "dask" if scheduler is not None else ("serial" if int(workers) == 0 else "processes")
+        if executor == "serial":
             label, used = "local", 0
             for s in samples:
                 results.append(run_sample(problem, gains, s, **kwargs))
                 bar.advance()
+        elif executor == "processes":
+            label, used = _run_pool(problem, gains, samples, kwargs, max(int(workers), 1), bar, results)
         else:
             label, used = _run_dask(problem, gains, samples, kwargs, scheduler, int(workers), bar, results,
                                     connect_timeout)
@@ -539,6 +557,28 @@ def run_campaign(
         workers=used,
         scheduler=label,
     )
+
+
+def _run_pool(
+    problem: Problem, gains: Gains, samples: list[CampaignSample], kwargs: dict[str, Any],
+    workers: int, bar: Any, results: list[CampaignRun],
+) -> tuple[str, int]:
+    """The runs on a pool of ``workers`` processes of this machine."""
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    # Load the arm and the compiled kernels here, before forking: the workers inherit them.
+    _base_robot(problem)
+    from . import _fastsim
+
+    _fastsim.warm_up()
+    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        futures = [pool.submit(run_sample, problem, gains, s, **kwargs) for s in samples]
+        for fut in cf.as_completed(futures):
+            results.append(fut.result())
+            bar.advance()
+    return "processes", workers
 
 
 def _run_dask(

@@ -111,7 +111,7 @@ plot_simulation(bad)
 # ## A small campaign
 #
 # Eight unplanned-contact runs over sampled stiffness (log-uniform in [k_min, k_max]),
-# plane tilt, payload and start, on a Dask LocalCluster of two worker processes. The
+# plane tilt, payload and start, on a pool of two local worker processes. The
 # command line runs larger ones: `lyapforce campaign --runs 100`.
 
 # %%

@@ -98,7 +98,8 @@ def test_one_sample_runs_in_process():
 
 def test_small_campaign_on_a_local_cluster():
     p = default_problem()
-    res = run_campaign(p, GAINS, runs=8, workers=2, duration=3.0, seed=11, show_progress=False)
+    res = run_campaign(p, GAINS, runs=8, workers=2, duration=3.0, seed=11, show_progress=False,
+                       executor="dask")
     assert res.scheduler == "LocalCluster" and res.workers == 2
     assert [r.sample.index for r in res.runs] == list(range(8))
     sm = res.summary
@@ -110,6 +111,20 @@ def test_small_campaign_on_a_local_cluster():
     serial = run_campaign(p, GAINS, runs=2, workers=0, duration=3.0, seed=11, show_progress=False)
     assert serial.runs[1].sample == res.runs[1].sample
     assert serial.runs[1].metrics.final_force_error == pytest.approx(res.runs[1].metrics.final_force_error, rel=1e-9)
+
+
+def test_process_pool_is_the_default_and_gives_the_same_runs():
+    """Without a scheduler the runs go to a local process pool; the seed fixes every run."""
+    p = default_problem()
+    kw = dict(runs=4, duration=0.5, seed=5, show_progress=False)
+    pool = run_campaign(p, GAINS, workers=2, **kw)
+    assert pool.scheduler == "processes" and pool.workers == 2
+    serial = run_campaign(p, GAINS, workers=0, **kw)
+    assert serial.scheduler == "local" and serial.workers == 0
+    assert [r.sample for r in pool.runs] == [r.sample for r in serial.runs]
+    assert [r.metrics for r in pool.runs] == [r.metrics for r in serial.runs]
+    with pytest.raises(SpecError, match="unknown executor 'threads'"):
+        run_campaign(p, GAINS, executor="threads", **kw)
 
 
 def test_diverging_gains_are_reported_not_raised():
@@ -140,7 +155,7 @@ def test_bad_scheduler_is_a_clean_error(address):
 
 @pytest.mark.slow
 def test_hundred_run_campaign_from_the_cli():
-    """The issue's acceptance run: 100 runs on the default problem, LocalCluster, via the CLI."""
+    """The issue's acceptance run: 100 runs on the default problem, two local processes, via the CLI."""
     from typer.testing import CliRunner
 
     from lyapforce.cli import app
@@ -149,7 +164,7 @@ def test_hundred_run_campaign_from_the_cli():
                                  "--kp", "5000", "--kd", "500", "--kf", "2", "--ki", "10", "--json", "--quiet"])
     assert r.exit_code == 0, r.output
     d = json.loads(r.stdout)
-    assert d["summary"]["runs"] == 100 and d["scheduler"] == "LocalCluster"
+    assert d["summary"]["runs"] == 100 and d["scheduler"] == "processes"
     assert d["summary"]["errors"] == 0 and d["summary"]["diverged"] == 0
     assert d["summary"]["success_rate"] >= 0.95, d["summary"]
 

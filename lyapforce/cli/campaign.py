@@ -71,10 +71,10 @@ def register(app: typer.Typer) -> None:
         ] = None,
         runs: Annotated[int, typer.Option("--runs", min=1, help="Number of runs.")] = 100,
         scheduler: Annotated[
-            str | None, typer.Option("--scheduler", help="Address of a Dask scheduler (default: a LocalCluster).")
+            str | None, typer.Option("--scheduler", help="Address of a Dask scheduler (default: local processes).")
         ] = None,
         workers: Annotated[
-            int, typer.Option("--workers", min=0, help="LocalCluster worker processes (0: run in this process).")
+            int, typer.Option("--workers", min=0, help="Local worker processes (0: run in this process).")
         ] = 2,
         scenario: Annotated[str, typer.Option("--scenario", help="Scenario of every run.")] = "unplanned",
         controller: Annotated[str, typer.Option("--controller", help="paper or full.")] = "paper",
