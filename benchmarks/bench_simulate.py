@@ -25,8 +25,10 @@ Rows:
   closed loop (law (16) on the joint-space plant with unilateral contact) integrated by
   :func:`scipy.integrate.solve_ivp` (RK45, rtol 1e-6, atol 1e-9) -- as a ratio
   peer wall / our wall, with the difference of the final positions in the note;
-* campaign throughput (runs of 5 s, unplanned contact) on a LocalCluster of 1 and of 2
-  worker processes, measured after the cluster is up; ratio = 2-worker / 1-worker.
+* campaign throughput (runs of 5 s UR5, unplanned contact): the default local process pool
+  of 2 workers (start-up included), target >= 30 runs/s, against the same campaign on a
+  Dask LocalCluster of 2 workers measured after the cluster is up (ratio = pool / Dask),
+  checking that both give the same runs; and the LocalCluster of 1 worker.
 
 Each timing is the best of a few repetitions.
 """
@@ -242,6 +244,9 @@ def _max_rel(a, b) -> float:
     return worst
 
 
+_LAST_CAMPAIGN: list = [None]
+
+
 def _campaign_rate(problem, workers: int, runs: int) -> float:
     from dask.distributed import LocalCluster
 
@@ -257,6 +262,7 @@ def _campaign_rate(problem, workers: int, runs: int) -> float:
                            duration=DURATION, show_progress=False)
         wall = time.perf_counter() - t0
     assert res.summary.runs == runs
+    _LAST_CAMPAIGN[0] = res
     return runs / wall
 
 
@@ -345,13 +351,26 @@ def rows() -> list[Row]:
               f"|x_end - x_inf| = {np.linalg.norm(res_c.x[-1] - x_inf):.1e} m"),
     ))
 
-    rates = {w: _campaign_rate(problem, w, runs=8) for w in (1, 2)}
-    for w, rate in rates.items():
-        out.append(Row(
-            f"campaign throughput, {w} worker{'s' if w > 1 else ''} (8 runs x 5 s)", rate, "runs/s",
-            ratio=None if w == 1 else rate / rates[1],
-            note="LocalCluster already up; " + ("ratio = 2 workers / 1 worker (2 cores shared)" if w > 1 else ""),
-        ))
+    from lyapforce.campaign import run_campaign
+
+    runs = 30
+    run_campaign(problem, GAINS, runs=2, workers=2, duration=0.1, show_progress=False)
+    t0 = time.perf_counter()
+    pool = run_campaign(problem, GAINS, runs=runs, workers=2, duration=DURATION, show_progress=False)
+    rate_pool = runs / (time.perf_counter() - t0)
+    rates = {w: _campaign_rate(problem, w, runs=runs) for w in (1, 2)}
+    dask_runs = _LAST_CAMPAIGN[0]
+    same = [r.metrics for r in pool.runs] == [r.metrics for r in dask_runs.runs]
+    out.append(Row(
+        f"campaign throughput, local process pool of 2 ({runs} runs x 5 s UR5)", rate_pool, "runs/s",
+        target=">= 30 runs/s", met=rate_pool >= 30, ratio=rate_pool / rates[2],
+        note=(f"pool start-up included; ratio = pool / Dask LocalCluster of 2 (already up, "
+              f"{rates[2]:.3g} runs/s); same runs as on Dask: {same}"),
+    ))
+    out.append(Row(
+        f"campaign throughput, Dask LocalCluster of 1 ({runs} runs x 5 s)", rates[1], "runs/s",
+        note="LocalCluster already up",
+    ))
     return out
 
 

@@ -32,7 +32,8 @@ integral by the rectangle rule, sensor noise and first-order filter, ``substeps`
 steps per sample) and ``simulate._run_continuous`` (the integral a state of the ODE), with
 the law (16) or full compensation (9)+(11), the unilateral plane, RK4 or semi-implicit Euler
 and the same divergence test. Kernels are compiled with ``cache=True``: the compile cost
-(a few seconds) is paid once per installation, later processes load the machine code.
+(half a minute to two minutes on a busy 2-core machine) is paid once per installation (and
+after each change of this file); later processes load the machine code (about 0.4 s).
 """
 
 from __future__ import annotations
