@@ -54,7 +54,9 @@ def save_figure(fig: Figure, path: str | Path, *, dpi: int = 120) -> Path:
     kwargs: dict[str, Any] = {"format": p.suffix.lower().lstrip(".")}
     if kwargs["format"] == "png":
         kwargs["dpi"] = dpi
-    fig.savefig(p, **kwargs)
+    from ._io import atomic_write
+
+    atomic_write(p, lambda tmp: fig.savefig(tmp, **kwargs))  # never a half-written figure
     return p
 
 

@@ -14,10 +14,13 @@ contact: ``f = 0`` otherwise). A desired force ``f_d = f_dn n`` with ``f_dn > 0`
 
 from __future__ import annotations
 
+import enum
+import inspect
 import math
+import re
 import tomllib
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import MISSING, asdict, dataclass, field, fields
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -38,8 +41,17 @@ __all__ = [
     "Workspace",
     "SimulationSpec",
     "Problem",
+    "Kind",
+    "FieldInfo",
+    "MAGNITUDE_MAX",
+    "MAX_FILE_BYTES",
+    "MAX_DEPTH",
     "load_problem",
     "problem_from_dict",
+    "problem_fields",
+    "problem_json_schema",
+    "problem_schema_path",
+    "unit_vector",
     "default_problem",
     "default_problem_path",
     "to_dict",
@@ -49,13 +61,29 @@ Vec3 = tuple[float, float, float]
 
 
 # --------------------------------------------------------------------------- helpers
+#: Largest magnitude any number in a specification may have. Physical inputs of this
+#: controller (gains, kg, N/m, m, s) are many orders below it, and products of a few of
+#: them (the conditions square gains and bounds) stay far from float overflow.
+MAGNITUDE_MAX = 1.0e12
+
+
+def _is_number(value: Any) -> bool:
+    # Exact types: a bool is not a number, nor is a string that looks like one.
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
 def _finite(field_name: str, value: Any) -> float:
+    if not _is_number(value):
+        got = f"the text {value!r}" if isinstance(value, str) else f"{type(value).__name__} {value!r}"
+        raise SpecError(field_name, f"expected a number, got {got}; write it without quotes, e.g. 1.5.")
     try:
         v = float(value)
-    except (TypeError, ValueError):
-        raise SpecError(field_name, f"expected a number, got {value!r}.") from None
+    except OverflowError:  # an integer beyond the float range
+        v = math.inf
     if not math.isfinite(v):
         raise SpecError(field_name, f"must be a finite number, got {value!r}.")
+    if abs(v) > MAGNITUDE_MAX:
+        raise SpecError(field_name, f"{v:g} is out of range: numbers must lie within ±{MAGNITUDE_MAX:g}.")
     return v
 
 
@@ -74,12 +102,79 @@ def _nonnegative(field_name: str, value: Any) -> float:
     return v
 
 
-def _vec3(field_name: str, value: Any) -> Vec3:
-    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence | np.ndarray):
-        raise SpecError(field_name, f"expected three numbers [x, y, z], got {value!r}.")
-    if len(value) != 3:
-        raise SpecError(field_name, f"expected three numbers [x, y, z], got {len(value)}.")
-    return tuple(_finite(f"{field_name}[{i}]", v) for i, v in enumerate(value))  # type: ignore[return-value]
+def _sequence(field_name: str, value: Any, what: str) -> Sequence[Any]:
+    if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, Sequence | np.ndarray):
+        raise SpecError(field_name, f"expected {what}, got {type(value).__name__} {value!r}.")
+    return value
+
+
+def _vec3(field_name: str, value: Any, *, check=_finite) -> Vec3:  # type: ignore[no-untyped-def]
+    seq = _sequence(field_name, value, "a list of three numbers [x, y, z]")
+    if len(seq) != 3:
+        raise SpecError(field_name, f"expected three numbers [x, y, z], got {len(seq)}.")
+    return tuple(check(f"{field_name}[{i}]", v) for i, v in enumerate(seq))  # type: ignore[return-value]
+
+
+def _any_finite(field_name: str, value: Any) -> float:
+    # A component of a direction: any finite size (the vector is scaled before use).
+    if not _is_number(value):
+        raise SpecError(field_name, f"expected a number, got {type(value).__name__} {value!r}.")
+    try:
+        v = float(value)
+    except OverflowError:
+        v = math.inf
+    if not math.isfinite(v):
+        raise SpecError(field_name, f"must be a finite number, got {value!r}.")
+    return v
+
+
+def _text(field_name: str, value: Any, *, optional: bool = False) -> Any:
+    if value is None and optional:
+        return None
+    if not isinstance(value, str):
+        raise SpecError(field_name, f"expected text in quotes, got {type(value).__name__} {value!r}.")
+    return value
+
+
+def _names(field_name: str, value: Any) -> tuple[str, ...]:
+    seq = _sequence(field_name, value, 'a list of names, e.g. ["j1", "j2"]')
+    return tuple(_text(f"{field_name}[{i}]", v) for i, v in enumerate(seq))
+
+
+def _numbers(field_name: str, value: Any) -> tuple[float, ...]:
+    seq = _sequence(field_name, value, "a list of numbers, e.g. [0.0, 1.57]")
+    return tuple(_finite(f"{field_name}[{i}]", v) for i, v in enumerate(seq))
+
+
+def unit_vector(field_name: str, value: Any) -> Vec3:
+    """A direction normalised to unit length, eq. (6)'s ``n``.
+
+    The vector is first divided by its largest component, then by its norm, so that
+    neither an overflowing square (``[0, 0, -1e200]``) nor an underflowing one
+    (``[0, 0, 1e-200]``) changes the direction.
+
+    Parameters
+    ----------
+    field_name : str
+        Name of the field for messages.
+    value : sequence of three numbers
+        The vector; any finite, non-zero size.
+
+    Returns
+    -------
+    tuple of three floats
+
+    Raises
+    ------
+    SpecError
+        For a zero vector, a non-finite or non-numeric component or a wrong length.
+    """
+    n = np.array(_vec3(field_name, value, check=_any_finite), dtype=float)
+    scale = float(np.max(np.abs(n)))
+    if scale == 0.0:
+        raise SpecError(field_name, "must be a non-zero vector (the plane's normal).")
+    n = n / scale
+    return tuple(float(v) for v in n / float(np.linalg.norm(n)))  # type: ignore[return-value]
 
 
 def _set(obj: Any, name: str, value: Any) -> None:
@@ -158,7 +253,7 @@ class PlantBounds:
                     "of B, so it must be <= lambda_max.",
                 )
             _set(self, "lambda_min", lm)
-        _set(self, "source", str(self.source))
+        _set(self, "source", _text("bounds.source", self.source))
 
 
 # --------------------------------------------------------------------------- environment
@@ -169,8 +264,8 @@ class Environment:
     Parameters
     ----------
     normal : (3,) float
-        Unit normal n, pointing into the environment. A non-unit vector is normalised;
-        the zero vector is refused.
+        Unit normal n, pointing into the environment. A non-unit vector is normalised
+        (scaled first, so any finite size works); the zero vector is refused.
     point : (3,) float
         A point x0 of the undeformed plane, m.
     stiffness : float
@@ -186,11 +281,7 @@ class Environment:
     stiffness_max: float | None = None
 
     def __post_init__(self) -> None:
-        n = np.array(_vec3("environment.normal", self.normal))
-        nn = float(np.linalg.norm(n))
-        if nn < 1e-12:
-            raise SpecError("environment.normal", "must be a non-zero vector (the plane's normal).")
-        _set(self, "normal", tuple(float(v) for v in n / nn))
+        _set(self, "normal", unit_vector("environment.normal", self.normal))
         _set(self, "point", _vec3("environment.point", self.point))
         k = _positive("environment.stiffness", self.stiffness, unit="N/m")
         _set(self, "stiffness", k)
@@ -341,7 +432,7 @@ class RobotSpec:
     payload: float = 0.0
 
     def __post_init__(self) -> None:
-        name = str(self.name).lower()
+        name = _text("robot.name", self.name).lower()
         if name not in ("ur5", "panda", "puma560", "point", "urdf"):
             raise SpecError(
                 "robot.name",
@@ -350,8 +441,15 @@ class RobotSpec:
         _set(self, "name", name)
         if name == "urdf" and not self.urdf:
             raise SpecError("robot.urdf", "name = 'urdf' needs the path of a URDF file in robot.urdf.")
-        _set(self, "lock", tuple(str(j) for j in self.lock))
-        vals = tuple(_finite(f"robot.lock_values[{i}]", v) for i, v in enumerate(self.lock_values))
+        if _text("robot.urdf", self.urdf, optional=True) is not None and not self.urdf.strip():
+            raise SpecError("robot.urdf", "is empty; give the path of a URDF file.")
+        if _text("robot.frame", self.frame, optional=True) is not None and not self.frame.strip():
+            raise SpecError("robot.frame", "is empty; give the operational frame's name or leave it out.")
+        _set(self, "lock", _names("robot.lock", self.lock))
+        for i, j in enumerate(self.lock):
+            if not j.strip():
+                raise SpecError(f"robot.lock[{i}]", "is an empty joint name; give the joint's name.")
+        vals = _numbers("robot.lock_values", self.lock_values)
         if vals and len(vals) != len(self.lock):
             raise SpecError(
                 "robot.lock_values",
@@ -392,7 +490,7 @@ class Workspace:
         _set(self, "lower", lo)
         _set(self, "upper", hi)
         _set(self, "e_max", _positive("workspace.e_max", self.e_max, unit="m"))
-        _set(self, "branch", str(self.branch))
+        _set(self, "branch", _text("workspace.branch", self.branch))
 
 
 @dataclass(frozen=True)
@@ -441,8 +539,8 @@ class Problem:
     gains: Gains | None = None
 
     def __post_init__(self) -> None:
-        _set(self, "name", str(self.name))
-        _set(self, "description", str(self.description))
+        _set(self, "name", _text("name", self.name))
+        _set(self, "description", _text("description", self.description))
         if self.bounds is None and self.robot is None:
             raise SpecError(
                 "problem",
@@ -452,38 +550,194 @@ class Problem:
             raise SpecError("workspace", "a [robot] problem needs a [workspace] box over which to bound B(x).")
 
 
+# --------------------------------------------------------------------------- problem files
+class Kind(enum.Enum):
+    """The type a problem-file field must have (exact: a bool or a quoted number is refused)."""
+
+    NUMBER = "a number"
+    TEXT = "text in quotes"
+    VEC3 = "a list of three numbers [x, y, z]"
+    NAMES = 'a list of names, e.g. ["j1", "j2"]'
+    NUMBERS = "a list of numbers, e.g. [0.0, 1.57]"
+    RANGE = "{min = ..., max = ...} or [min, max]"
+
+
+# Field types follow from each dataclass's own annotations, so a new field cannot be added
+# without the loader and the schema knowing its type.
+_KIND_OF_ANNOTATION = {
+    "float": Kind.NUMBER,
+    "float | None": Kind.NUMBER,
+    "str": Kind.TEXT,
+    "str | None": Kind.TEXT,
+    "Vec3": Kind.VEC3,
+    "tuple[str, ...]": Kind.NAMES,
+    "tuple[float, ...]": Kind.NUMBERS,
+    "Range": Kind.RANGE,
+}
+
 _TABLES: dict[str, type] = {
     "bounds": PlantBounds,
     "robot": RobotSpec,
     "workspace": Workspace,
     "environment": Environment,
     "task": Task,
+    "limits": GainLimits,
     "design": DesignSpec,
     "simulation": SimulationSpec,
     "gains": Gains,
 }
+_TOP_TEXT = ("name", "description")
+
+#: Largest problem file read, bytes (a real one is about 1 kB).
+MAX_FILE_BYTES = 1_000_000
+#: Deepest nesting of tables and lists in a problem file (a real one has 3).
+MAX_DEPTH = 8
 
 
-def _build(cls: type, table_name: str, data: Any) -> Any:
+@dataclass(frozen=True)
+class FieldInfo:
+    """One key of a problem-file table.
+
+    Parameters
+    ----------
+    table : str
+        The table (``"gains"``).
+    name : str
+        The key (``"kp"``).
+    kind : Kind
+        The type the value must have.
+    required : bool
+        Whether the key must be present when the table is.
+    default : object
+        The value used when the key is absent (None: not set).
+    doc : str
+        Description, from the dataclass's docstring.
+    """
+
+    table: str
+    name: str
+    kind: Kind
+    required: bool
+    default: Any
+    doc: str
+
+
+def _param_docs(cls: type) -> dict[str, str]:
+    # numpydoc "name : type" / "a, b : type" lines and the indented text under them.
+    doc = inspect.getdoc(cls) or ""
+    out: dict[str, str] = {}
+    names: list[str] = []
+    in_params = False
+    for line in doc.splitlines():
+        if line.strip() == "Parameters":
+            in_params = True
+            continue
+        if not in_params or set(line.strip()) == {"-"}:
+            continue
+        head = re.match(r"^(\w+(?:, \w+)*) : (.*)$", line)
+        if head:
+            names = [n.strip() for n in head.group(1).split(",")]
+            for n in names:
+                out[n] = ""
+        elif line.startswith("    ") and names:
+            for n in names:
+                out[n] = (out[n] + " " + line.strip()).strip()
+        elif line.strip() and not line.startswith(" "):
+            in_params = False
+    return out
+
+
+def _default_of(f: Any) -> Any:
+    if f.default is not MISSING:
+        return f.default
+    if f.default_factory is not MISSING:
+        return f.default_factory()
+    return MISSING
+
+
+def problem_fields() -> dict[str, tuple[FieldInfo, ...]]:
+    """Every table of a problem file and its keys, derived from the spec dataclasses.
+
+    Returns
+    -------
+    dict of str to tuple of FieldInfo
+        Table name to its keys; ``""`` holds the top-level keys ``name`` and ``description``.
+    """
+    tables: dict[str, tuple[FieldInfo, ...]] = {
+        "": tuple(FieldInfo("", k, Kind.TEXT, False, None, "") for k in _TOP_TEXT)
+    }
+    for table, cls in _TABLES.items():
+        docs = _param_docs(cls)
+        infos = []
+        for f in fields(cls):
+            kind = _KIND_OF_ANNOTATION.get(str(f.type))
+            if kind is None:  # pragma: no cover - guards future edits of the dataclasses
+                raise TypeError(f"{cls.__name__}.{f.name}: no problem-file type for {f.type!r}")
+            default = _default_of(f)
+            infos.append(
+                FieldInfo(table, f.name, kind, default is MISSING, None if default is MISSING else default,
+                          docs.get(f.name, ""))
+            )
+        tables[table] = tuple(infos)
+    return tables
+
+
+def _depth(data: Any) -> int:
+    # Iterative, so that a pathological document cannot exhaust the stack here.
+    deepest, stack = 0, [(data, 0)]
+    while stack:
+        value, d = stack.pop()
+        deepest = max(deepest, d)
+        if deepest > MAX_DEPTH:
+            return deepest
+        if isinstance(value, Mapping):
+            stack.extend((v, d + 1) for v in value.values())
+        elif isinstance(value, list):
+            stack.extend((v, d + 1) for v in value)
+    return deepest
+
+
+def _check_kind(where: str, kind: Kind, value: Any) -> Any:
+    """``value`` if it has exactly the type ``kind`` (numbers also range-checked), else SpecError."""
+    if kind is Kind.NUMBER:
+        return _finite(where, value)
+    if kind is Kind.TEXT:
+        return _text(where, value)
+    if kind is Kind.VEC3:
+        return list(_vec3(where, value, check=_any_finite if where == "environment.normal" else _finite))
+    if kind is Kind.NAMES:
+        return list(_names(where, value))
+    if kind is Kind.NUMBERS:
+        return list(_numbers(where, value))
+    raise AssertionError(kind)  # pragma: no cover
+
+
+def _build(table: str, data: Any, infos: tuple[FieldInfo, ...]) -> Any:
+    cls = _TABLES[table]
     if not isinstance(data, Mapping):
-        raise SpecError(table_name, f"expected a table, got {type(data).__name__}.")
-    allowed = set(cls.__dataclass_fields__)  # type: ignore[attr-defined]
-    unknown = sorted(set(data) - allowed)
+        raise SpecError(table, f"expected a table [{table}], got {type(data).__name__} {data!r}.")
+    by_name = {i.name: i for i in infos}
+    unknown = sorted(set(data) - set(by_name))
     if unknown:
         raise SpecError(
-            f"{table_name}.{unknown[0]}",
-            f"unknown key; allowed keys in [{table_name}] are: {', '.join(sorted(allowed))}.",
+            f"{table}.{unknown[0]}",
+            f"unknown key in [{table}]; allowed keys are: {', '.join(sorted(by_name))}.",
         )
-    kwargs = dict(data)
-    for key in ("lock",):
-        if key in kwargs and isinstance(kwargs[key], str):
-            raise SpecError(f"{table_name}.{key}", "expected a list of joint names, e.g. [\"j1\", \"j2\"].")
+    missing = [i.name for i in infos if i.required and i.name not in data]
+    if missing:
+        keys = ", ".join(missing)
+        raise SpecError(
+            f"{table}.{missing[0]}",
+            f"missing key{'s' if len(missing) > 1 else ''} {keys} in [{table}]; "
+            f"a [{table}] table needs {', '.join(i.name for i in infos if i.required)}.",
+        )
+    kwargs = {k: _check_kind(f"{table}.{k}", by_name[k].kind, v) for k, v in data.items()}
     return cls(**kwargs)
 
 
 def _build_limits(data: Any) -> GainLimits:
     if not isinstance(data, Mapping):
-        raise SpecError("limits", f"expected a table, got {type(data).__name__}.")
+        raise SpecError("limits", f"expected a table [limits], got {type(data).__name__} {data!r}.")
     defaults = GainLimits()
     out = {}
     for key, value in data.items():
@@ -495,16 +749,21 @@ def _build_limits(data: Any) -> GainLimits:
             if unknown:
                 raise SpecError(f"{fname}.{unknown[0]}", "unknown key; use min and max.")
             d = getattr(defaults, key)
-            out[key] = Range(value.get("min", d.lo), value.get("max", d.hi), fname)
-        elif isinstance(value, Sequence) and not isinstance(value, str) and len(value) == 2:
-            out[key] = Range(value[0], value[1], fname)
+            lo = _finite(f"{fname}.min", value["min"]) if "min" in value else d.lo
+            hi = _finite(f"{fname}.max", value["max"]) if "max" in value else d.hi
+            out[key] = Range(lo, hi, fname)
+        elif isinstance(value, list) and len(value) == 2:
+            out[key] = Range(_finite(f"{fname}.min", value[0]), _finite(f"{fname}.max", value[1]), fname)
         else:
-            raise SpecError(fname, "expected {min = ..., max = ...} or [min, max].")
+            raise SpecError(fname, f"expected {Kind.RANGE.value}, got {value!r}.")
     return GainLimits(**out)
 
 
 def problem_from_dict(data: Mapping[str, Any]) -> Problem:
-    """Build a :class:`Problem` from a parsed TOML document.
+    """Build a :class:`Problem` from a parsed TOML document, strictly.
+
+    Every value must have exactly its field's type (:class:`Kind`): a bool is not a
+    number, a quoted number is text, a list has its stated length and element type.
 
     Parameters
     ----------
@@ -520,49 +779,159 @@ def problem_from_dict(data: Mapping[str, Any]) -> Problem:
     Raises
     ------
     SpecError
-        For an unknown key, a missing table or an invalid value, naming the field.
+        For an unknown or missing key (named with its table), a value of the wrong type,
+        nesting deeper than :data:`MAX_DEPTH`, or an invalid value, naming the field.
     """
     if not isinstance(data, Mapping):
         raise SpecError("problem", "expected a TOML document (a table at top level).")
-    allowed = {"name", "description", "limits", *_TABLES}
+    if _depth(data) > MAX_DEPTH:
+        raise SpecError("problem", f"tables or lists are nested deeper than {MAX_DEPTH} levels; "
+                                   "a problem file has only the tables [bounds], [robot], ....")
+    fields_ = problem_fields()
+    allowed = {*_TOP_TEXT, *_TABLES}
     unknown = sorted(set(data) - allowed)
     if unknown:
         raise SpecError(unknown[0], f"unknown top-level key; allowed: {', '.join(sorted(allowed))}.")
     kwargs: dict[str, Any] = {}
-    for key in ("name", "description"):
+    for key in _TOP_TEXT:
         if key in data:
-            kwargs[key] = str(data[key])
-    for key, cls in _TABLES.items():
+            kwargs[key] = _text(key, data[key])
+    for key in _TABLES:
         if key in data:
-            kwargs[key] = _build(cls, key, data[key])
-    if "limits" in data:
-        kwargs["limits"] = _build_limits(data["limits"])
+            kwargs[key] = _build_limits(data[key]) if key == "limits" else _build(key, data[key], fields_[key])
     return Problem(**kwargs)
 
 
 def load_problem(path: str | Path) -> Problem:
-    """Read a TOML problem file.
+    """Read a TOML problem file, strictly (see :func:`problem_from_dict`).
 
     Parameters
     ----------
     path : str or Path
-        The file. It is parsed with :mod:`tomllib`; nothing in it is executed.
+        The file: UTF-8 TOML of at most :data:`MAX_FILE_BYTES` bytes. It is parsed with
+        :mod:`tomllib`; nothing in it is executed.
+
+    Returns
+    -------
+    Problem
 
     Raises
     ------
     SpecError
-        If the file is missing, is not valid TOML, or holds an invalid problem.
+        If the file is missing or unreadable, too large, not UTF-8, not valid TOML, or
+        holds an invalid problem. The message names the field and the file.
     """
     p = Path(path)
+    where = f"{str(p)!r}"
     if not p.is_file():
-        raise SpecError("problem", f"file {str(p)!r} not found; give the path of a TOML problem file.")
+        raise SpecError("problem", f"file {where} not found; give the path of a TOML problem file.")
     try:
         with p.open("rb") as fh:
-            data = tomllib.load(fh)
+            raw = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise SpecError("problem", f"cannot read {where}: {exc.strerror or exc}.") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise SpecError("problem", f"{where} is larger than {MAX_FILE_BYTES} bytes; "
+                                   "a problem file is a short TOML text (about 1 kB).")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[: exc.start].count(b"\n") + 1
+        raise SpecError("problem", f"{where} is not UTF-8 text (byte {exc.start} on line {line}); "
+                                   "save it as UTF-8.") from None
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise SpecError("problem", f"{str(p)!r} is not valid TOML: {exc}.") from None
+        raise SpecError("problem", f"{where} is not valid TOML: {exc}.") from None
+    except RecursionError:
+        raise SpecError("problem", f"{where} nests tables or lists too deeply (more than {MAX_DEPTH} "
+                                   "levels); a problem file has only the tables [bounds], [robot], ....") from None
     data.setdefault("name", p.stem)
-    return problem_from_dict(data)
+    try:
+        return problem_from_dict(data)
+    except SpecError as exc:
+        raise SpecError(exc.field, f"{exc.message} (in {where})") from None
+
+
+def problem_json_schema() -> dict[str, Any]:
+    """A JSON Schema (draft 2020-12) of the problem file, from the same spec as the loader.
+
+    Editors use it to check and complete problem files (TOML maps onto JSON one to one);
+    ``lyapforce/data/problem.schema.json`` ships it.
+
+    Returns
+    -------
+    dict
+        The schema.
+    """
+    number = {"type": "number", "minimum": -MAGNITUDE_MAX, "maximum": MAGNITUDE_MAX}
+
+    def of_kind(kind: Kind) -> dict[str, Any]:
+        if kind is Kind.NUMBER:
+            return dict(number)
+        if kind is Kind.TEXT:
+            return {"type": "string"}
+        if kind is Kind.VEC3:
+            return {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}
+        if kind is Kind.NAMES:
+            return {"type": "array", "items": {"type": "string", "minLength": 1}}
+        if kind is Kind.NUMBERS:
+            return {"type": "array", "items": dict(number)}
+        return {
+            "oneOf": [
+                {"type": "object", "additionalProperties": False,
+                 "properties": {"min": dict(number), "max": dict(number)}},
+                {"type": "array", "items": dict(number), "minItems": 2, "maxItems": 2},
+            ]
+        }
+
+    tables = problem_fields()
+    props: dict[str, Any] = {
+        "name": {"type": "string", "description": "Name of the problem (default: the file's name)."},
+        "description": {"type": "string", "description": "Free text shown in reports."},
+    }
+    for table, infos in tables.items():
+        if not table:
+            continue
+        tprops: dict[str, Any] = {}
+        for i in infos:
+            entry = of_kind(i.kind)
+            if i.doc:
+                entry["description"] = i.doc
+            default = i.default
+            if isinstance(default, Range):
+                default = {"min": default.lo, "max": default.hi}
+            elif isinstance(default, tuple):
+                default = list(default)
+            if default is not None and not i.required:
+                entry["default"] = default
+            tprops[i.name] = entry
+        schema: dict[str, Any] = {
+            "type": "object",
+            "additionalProperties": False,
+            "properties": tprops,
+            "description": (inspect.getdoc(_TABLES[table]) or "").splitlines()[0],
+        }
+        required = [i.name for i in infos if i.required]
+        if required:
+            schema["required"] = required
+        props[table] = schema
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "$id": "https://lyapforce.invalid/problem.schema.json",
+        "title": "lyapforce problem file",
+        "description": "A design problem for lyapforce (TOML). Generated from lyapforce.spec; "
+                       "do not edit by hand (run lyapforce.spec.problem_json_schema()).",
+        "type": "object",
+        "additionalProperties": False,
+        "properties": props,
+        "anyOf": [{"required": ["bounds"]}, {"required": ["robot", "workspace"]}],
+    }
+
+
+def problem_schema_path() -> Path:
+    """Path of the shipped JSON Schema, ``lyapforce/data/problem.schema.json``."""
+    return Path(str(resources.files("lyapforce").joinpath("data/problem.schema.json")))
 
 
 def default_problem_path() -> Path:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 import sys
 import warnings
 from collections.abc import Callable
@@ -15,7 +16,10 @@ import typer
 from ..errors import LyapforceError, SolverInaccurateWarning
 from ..spec import Problem, default_problem, load_problem, to_dict
 
-__all__ = ["guarded", "emit_json", "fail", "load_problem_arg", "output_path", "USAGE_ERROR"]
+__all__ = [
+    "guarded", "emit_json", "fail", "load_problem_arg", "output_path", "USAGE_ERROR", "INTERRUPTED",
+    "BROKEN_PIPE",
+]
 
 #: Exit code for usage and input errors (bad flags, bad values, bad files).
 USAGE_ERROR = 2
@@ -29,28 +33,84 @@ def fail(message: str, code: int = USAGE_ERROR) -> None:
     raise typer.Exit(code)
 
 
+#: Exit code of an interrupted command (128 + SIGINT, as shells report it).
+INTERRUPTED = 130
+#: Exit code when stdout is closed early (``lyapforce check --json | head -1``): 128 + SIGPIPE,
+#: what a Unix tool killed by the signal reports; nothing is printed.
+BROKEN_PIPE = 141
+
+# Warnings a user cannot act on (library deprecations) are not recorded at all.
+_IGNORED = (DeprecationWarning, PendingDeprecationWarning, ImportWarning, ResourceWarning)
+
+
+def _record_warnings() -> warnings.catch_warnings:
+    """A ``catch_warnings`` that records each distinct warning once and never re-issues it."""
+    return warnings.catch_warnings(record=True)
+
+
+def _print_warnings(caught: list[warnings.WarningMessage]) -> None:
+    # Called after the recording block has closed: echoing here cannot add to ``caught``
+    # (re-issuing inside the block was an endless loop, issue 12 finding 1).
+    seen: set[tuple[str, str]] = set()
+    for w in caught:
+        key = (w.category.__name__, str(w.message))
+        if key in seen:
+            continue
+        seen.add(key)
+        text = str(w.message).strip().splitlines()[0] if str(w.message).strip() else w.category.__name__
+        if issubclass(w.category, SolverInaccurateWarning):
+            typer.echo(f"warning: {text}", err=True)
+        else:
+            typer.echo(f"warning: {text} ({w.category.__name__}).", err=True)
+
+
+def _silence_stdout() -> None:
+    # After EPIPE, point stdout at /dev/null so that the interpreter's final flush is quiet.
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # not a real file (a test runner's buffer)
+        pass
+
+
 def guarded(fn: F) -> F:
-    """Decorator for command bodies: a :class:`LyapforceError` becomes a message and exit code 2."""
+    """Decorator for command bodies: errors, warnings and interrupts become one line each.
+
+    - :class:`LyapforceError`: ``error: ...`` on stderr, exit 2.
+    - ``OSError``: ``error: cannot access PATH: cause.``, exit 2.
+    - Python warnings raised during the command are recorded (each distinct one once) and
+      printed after it as one ``warning: ...`` line each; library deprecations are dropped.
+    - Ctrl-C (``KeyboardInterrupt``): ``error: interrupted.``, exit 130. Commands that start
+      worker processes shut them down before the interrupt reaches this point.
+    - A closed stdout (``| head -1``): nothing printed, exit 141.
+    """
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
+        caught: list[warnings.WarningMessage] = []
         try:
-            # lyapforce's own warnings (an inaccurate solve) become one "warning: ..." line on
-            # stderr instead of Python's file:line dump.
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always", SolverInaccurateWarning)
-                try:
-                    return fn(*args, **kwargs)
-                finally:
-                    for w in caught:
-                        if issubclass(w.category, SolverInaccurateWarning):
-                            typer.echo(f"warning: {w.message}", err=True)
-                        else:
-                            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+            try:
+                with _record_warnings() as rec:
+                    caught = rec  # type: ignore[assignment]
+                    warnings.simplefilter("default")
+                    for category in _IGNORED:
+                        warnings.simplefilter("ignore", category)
+                    out = fn(*args, **kwargs)
+                    sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
+                    return out
+            finally:
+                _print_warnings(caught)
+        except KeyboardInterrupt:
+            typer.echo("error: interrupted.", err=True)
+            raise typer.Exit(INTERRUPTED) from None
+        except BrokenPipeError:
+            _silence_stdout()
+            raise typer.Exit(BROKEN_PIPE) from None
         except LyapforceError as exc:
             fail(str(exc))
         except OSError as exc:  # a file that cannot be read or written: say which, no traceback
-            where = f" {exc.filename!r}" if getattr(exc, "filename", None) else ""
+            where = f" {str(exc.filename)!r}" if getattr(exc, "filename", None) else ""
             fail(f"cannot access{where}: {exc.strerror or exc}.")
 
     return wrapper  # type: ignore[return-value]
@@ -91,8 +151,6 @@ def output_path(path: Path | None, field: str, suffixes: tuple[str, ...]) -> Pat
     """
     if path is None:
         return None
-    import os
-
     from ..errors import SpecError
 
     if path.suffix.lower() not in suffixes:
@@ -104,4 +162,6 @@ def output_path(path: Path | None, field: str, suffixes: tuple[str, ...]) -> Pat
         raise SpecError(field, f"folder {str(parent)!r} is not writable; choose another path.")
     if path.is_dir():
         raise SpecError(field, f"{str(path)!r} is a folder; give a file name.")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise SpecError(field, f"{str(path)!r} is read-only; choose another path or make it writable.")
     return path

@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from .._io import atomic_write_many
 from ..job import JobResult
 from ._context import SECTIONS
 from .figures import report_figures
@@ -50,6 +51,9 @@ def write_report_files(
     """Write the HTML and/or PDF report of ``job`` to the given paths.
 
     The figures are drawn once and shared by both renderers.
+    Both files are rendered first and then replaced atomically, together
+    (:func:`lyapforce._io.atomic_write_many`): no file is ever half-written, and when
+    either cannot be written both keep their previous contents.
 
     Parameters
     ----------
@@ -63,17 +67,23 @@ def write_report_files(
     Returns
     -------
     ReportFiles
+
+    Raises
+    ------
+    OutputError
+        When a file cannot be written (the message names it); the old files are kept.
     """
     figures = report_figures(job) if (html is not None or pdf is not None) else []
-    html_path = pdf_path = None
-    if html is not None:
-        html_path = Path(html)
-        html_path.parent.mkdir(parents=True, exist_ok=True)
-        html_path.write_text(render_html(job, figures=figures), encoding="utf-8")
-    if pdf is not None:
-        pdf_path = Path(pdf)
-        pdf_path.parent.mkdir(parents=True, exist_ok=True)
-        pdf_path.write_bytes(render_pdf(job, figures=figures))
+    html_path = None if html is None else Path(html)
+    pdf_path = None if pdf is None else Path(pdf)
+    # Render both documents before touching the disk, then write them as one unit: a
+    # failure of either (typst, a full disk, a file-size limit) keeps the old pair intact.
+    contents: dict[Path, bytes | str] = {}
+    if html_path is not None:
+        contents[html_path] = render_html(job, figures=figures)
+    if pdf_path is not None:
+        contents[pdf_path] = render_pdf(job, figures=figures)
+    atomic_write_many(contents)
     return ReportFiles(html=html_path, pdf=pdf_path)
 
 

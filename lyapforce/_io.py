@@ -1,0 +1,170 @@
+"""Atomic output: a file is either its old self or completely new, never half-written.
+
+Every file lyapforce writes goes through :func:`atomic_write` (or :func:`atomic_write_many`
+for files that belong together, such as the HTML and PDF of one report): the bytes go to a
+temporary file in the target's own folder (so that the final rename stays on one file
+system), are flushed to disk, and only then replace the target with :func:`os.replace`.
+A full disk, a file-size limit or an interrupt leaves the previous file untouched and no
+temporary file behind; the error names the path.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+__all__ = ["OutputError", "atomic_write", "atomic_write_many", "check_writable", "io_error"]
+
+from .errors import LyapforceError
+
+
+class OutputError(LyapforceError, OSError):
+    """An output file could not be written; the message names the path and the cause."""
+
+
+def io_error(path: str | Path, exc: OSError, doing: str = "write") -> OutputError:
+    """An :class:`OutputError` naming ``path`` for an ``OSError`` ``exc``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file concerned (the target, not the temporary file).
+    exc : OSError
+        The error raised.
+    doing : str
+        The verb for the message (``"write"``, ``"read"``).
+    """
+    cause = exc.strerror or str(exc) or type(exc).__name__
+    return OutputError(f"cannot {doing} {str(path)!r}: {cause}. Free space or choose another path.")
+
+
+def check_writable(path: str | Path, *, folder: bool = False) -> Path:
+    """Check, before any work, that ``path`` can be written (or created, for ``folder``).
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file, or with ``folder=True`` a folder that will be created if missing.
+    folder : bool
+        Whether ``path`` names a folder (``tune --report DIR``).
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    OutputError
+        When the path or the nearest existing folder above it is not writable.
+    """
+    p = Path(path)
+    if folder:
+        if p.exists() and not p.is_dir():
+            raise OutputError(f"{str(p)!r} exists and is not a folder; choose another path.")
+        probe = p
+        while not probe.exists():
+            if probe.parent == probe:
+                break
+            probe = probe.parent
+    else:
+        if p.is_dir():
+            raise OutputError(f"{str(p)!r} is a folder; give a file name.")
+        probe = p.parent if str(p.parent) else Path(".")
+        if not probe.is_dir():
+            raise OutputError(f"folder {str(probe)!r} does not exist; create it or choose another path.")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise OutputError(f"folder {str(probe)!r} is not writable; choose another path.")
+    if not folder and p.exists() and not os.access(p, os.W_OK):
+        # os.replace would still succeed in a writable folder, but the user protected the file.
+        raise OutputError(f"{str(p)!r} is read-only; choose another path or make it writable.")
+    return p
+
+
+def _write_temp(target: Path, data: bytes | Callable[[Path], None]) -> Path:
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    tmp_path = Path(tmp)
+    try:
+        if callable(data):
+            os.close(fd)
+            data(tmp_path)
+            with open(tmp_path, "rb+") as fh:
+                os.fsync(fh.fileno())
+        else:
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+        # mkstemp creates 0600; give the file the permissions an ordinary write would.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp_path, 0o666 & ~umask)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp_path.unlink()
+        raise
+    return tmp_path
+
+
+def atomic_write_many(files: Mapping[str | Path, bytes | str | Callable[[Path], None]]) -> list[Path]:
+    """Write several files as one unit: all new, or (on any failure) all as they were.
+
+    Parameters
+    ----------
+    files : mapping of path to content
+        Bytes, text (written as UTF-8), or a function that writes the file at the
+        temporary path it is given (e.g. ``lambda p: fig.savefig(p, format="png")``).
+        Parent folders are created.
+
+    Returns
+    -------
+    list of Path
+        The paths written, in the order given.
+
+    Raises
+    ------
+    OutputError
+        Naming the path that failed; no target has been changed and no temporary file is left.
+    """
+    temps: list[tuple[Path, Path]] = []
+    try:
+        for target, content in files.items():
+            t = Path(target)
+            try:
+                t.parent.mkdir(parents=True, exist_ok=True)
+                data = content.encode("utf-8") if isinstance(content, str) else content
+                temps.append((t, _write_temp(t, data)))
+            except OutputError:
+                raise
+            except OSError as exc:
+                raise io_error(t, exc) from None
+        # All contents are on disk: the renames below are the only step left, each atomic.
+        for t, tmp in temps:
+            try:
+                os.replace(tmp, t)
+            except OSError as exc:
+                raise io_error(t, exc) from None
+    finally:
+        for _, tmp in temps:
+            with contextlib.suppress(OSError):
+                tmp.unlink()  # already renamed: missing, which is fine
+    return [t for t, _ in temps]
+
+
+def atomic_write(path: str | Path, content: bytes | str | Callable[[Path], None]) -> Path:
+    """Write one file atomically (see :func:`atomic_write_many`).
+
+    Parameters
+    ----------
+    path : str or Path
+        The target file.
+    content : bytes, str or callable
+        What to write (text as UTF-8), or a function writing to a given temporary path.
+
+    Returns
+    -------
+    Path
+    """
+    return atomic_write_many({path: content})[0]
