@@ -8,14 +8,21 @@ axis, a payload at the operational point, and a random start. Runs go to a
 ``dask.distributed`` cluster: the one at ``scheduler`` when given, else a
 :class:`~dask.distributed.LocalCluster` of worker processes (``workers=0`` runs them
 in this process, without Dask).
+
+A Dask scheduler is trusted: Dask sends pickled objects, which run code where they are
+loaded, so give ``scheduler`` only the address of a scheduler you run yourself. Ctrl-C
+shuts the cluster and its workers down (:class:`DaskSession`) and leaves no process behind.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
+import signal
+import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -24,7 +31,15 @@ import numpy as np
 from . import tolerances as tol
 from ._progress import progress_bar
 from .errors import LyapforceError, SimulationError, SpecError
-from .simulate import CONTROLLERS, SCENARIOS, SimulationMetrics, simulate, tangent_basis
+from .limits import allow_large_work, check_campaign, check_simulation, large_work_allowed
+from .simulate import (
+    CONTROLLERS,
+    DEFAULT_CONTINUOUS_STEP,
+    SCENARIOS,
+    SimulationMetrics,
+    simulate,
+    tangent_basis,
+)
 from .spec import Environment, Gains, Problem, SimulationSpec
 
 __all__ = [
@@ -37,6 +52,8 @@ __all__ = [
     "run_sample",
     "summarize",
     "run_campaign",
+    "DaskSession",
+    "scheduler_address",
 ]
 
 
@@ -503,10 +520,14 @@ def run_campaign(
         raise SpecError("robot", "a campaign needs a [robot] table (e.g. name = \"ur5\").")
     # Validate the run settings once, here, before any cluster starts: a bad duration or
     # period would otherwise fail every run on the workers and report 0 % success.
-    SimulationSpec(
+    # The caps of lyapforce.limits are checked here too, for the whole campaign.
+    sim_spec = SimulationSpec(
         duration=problem.simulation.duration if duration is None else duration,
         sample_period=problem.simulation.sample_period if sample_period is None else sample_period,
     )
+    step = sim_spec.sample_period or DEFAULT_CONTINUOUS_STEP
+    per_run = check_simulation(sim_spec.duration, step)
+    check_campaign(int(runs), per_run.steps)
     samples = sample_campaign(problem, runs, uncertainty=uncertainty, seed=seed)
     kwargs = dict(rho=rho, scenario=scenario, controller=controller, duration=duration,
                   sample_period=sample_period)
@@ -546,44 +567,298 @@ def _run_dask(
     scheduler: str | None, workers: int, bar: Any, results: list[CampaignRun], connect_timeout: float,
 ) -> tuple[str, int]:
     try:
-        from dask.distributed import Client, LocalCluster, as_completed
+        from dask.distributed import as_completed
     except ImportError:  # pragma: no cover - dask is a declared extra
         raise SimulationError(
             "campaigns need dask.distributed: pip install 'lyapforce[distributed]', or use workers=0."
         ) from None
-    cluster = None
-    try:
-        if scheduler is not None:
-            client = Client(scheduler, timeout=f"{float(connect_timeout)}s")
-            label = scheduler
-        else:
-            cluster = LocalCluster(
-                n_workers=max(workers, 1), threads_per_worker=1, processes=True,
-                dashboard_address=":0", silence_logs=50,
-            )
-            client = Client(cluster)
-            label = "LocalCluster"
-    except (OSError, TimeoutError, ValueError) as exc:
-        if cluster is not None:
-            cluster.close()
-        if scheduler is None:
-            raise SimulationError(f"cannot start a Dask LocalCluster of {workers} workers: {exc}") from None
-        raise SimulationError(
-            f"cannot reach the Dask scheduler at {scheduler!r}: {exc}. Give its address as "
-            "tcp://HOST:PORT (e.g. tcp://127.0.0.1:8786), or omit --scheduler for a LocalCluster."
-        ) from None
-    try:
+    with DaskSession(scheduler, workers, connect_timeout=connect_timeout) as session:
+        client = session.client
         used = len(client.scheduler_info().get("workers", {}))
         pf, gf = client.scatter([problem, gains], broadcast=True)
-        futures = [
-            client.submit(run_sample, pf, gf, s, key=f"lyapforce-run-{s.index}-{id(samples)}", **kwargs)
-            for s in samples
-        ]
-        for fut in as_completed(futures):
+        allowed = large_work_allowed()
+        # A bounded window of tasks in flight: memory stays flat however many runs are asked
+        # for, and an interrupt has little to cancel.
+        window = max(4 * max(used, 1), 8)
+        pending = iter(samples)
+
+        def submit(s: CampaignSample) -> Any:
+            return client.submit(_run_sample_task, allowed, pf, gf, s,
+                                 key=f"lyapforce-run-{s.index}-{id(samples)}", **kwargs)
+
+        first = [submit(s) for s, _ in zip(pending, range(window), strict=False)]
+        session.futures = first
+        queue = as_completed(first)
+        for fut in queue:
             results.append(fut.result())
             bar.advance()
+            nxt = next(pending, None)
+            if nxt is not None:
+                queue.add(submit(nxt))
+    return session.label, used
+
+
+def _run_sample_task(allowed: bool, *args: Any, **kwargs: Any) -> CampaignRun:
+    # On a worker: the caps were checked once for the whole campaign by the caller.
+    with allow_large_work(allowed):
+        return run_sample(*args, **kwargs)
+
+
+# --------------------------------------------------------------------------- Dask session
+#: Code each LocalCluster worker runs first: ignore SIGINT (see :class:`DaskSession`).
+_WORKER_PRELOAD = "import signal, threading\n" \
+    "if threading.current_thread() is threading.main_thread():\n" \
+    "    signal.signal(signal.SIGINT, signal.SIG_IGN)\n"
+
+
+def _start_forkserver() -> None:
+    """Start multiprocessing's fork server with SIGINT ignored, so that workers inherit that.
+
+    Workers forked from the server get the server's SIGINT disposition back; spawned ones
+    would take Python's default (KeyboardInterrupt) and print tracebacks when a Ctrl-C
+    reaches the process group while they start. Ctrl-C is ignored here only for the few
+    milliseconds the server takes to be spawned.
+    """
+    import multiprocessing.forkserver
+
+    from distributed.utils import get_mp_context
+
+    get_mp_context()  # Dask's fork-server preload list, as its own workers would set it
+    if threading.current_thread() is not threading.main_thread():
+        multiprocessing.forkserver.ensure_running()
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        multiprocessing.forkserver.ensure_running()
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-    return label, used
+        signal.signal(signal.SIGINT, old)
+
+
+def _is_helper(proc: Any, parent: int) -> bool:
+    # multiprocessing's resource tracker and fork server exit by themselves with this process
+    # (and are reused by a later campaign); killing the tracker early makes it print tracebacks.
+    try:
+        return proc.ppid() == parent and any(
+            "resource_tracker" in part or "forkserver" in part for part in proc.cmdline()
+        )
+    except Exception:  # noqa: BLE001 - a process that vanished is not the tracker
+        return False
+
+
+#: Seconds an interrupted campaign waits for the cluster to close before killing its workers.
+SHUTDOWN_TIMEOUT = 1.0
+_SCHEMES = ("tcp",)
+
+
+def scheduler_address(address: str) -> tuple[str, str, int]:
+    """Validate a Dask scheduler address before anything connects to it.
+
+    A Dask scheduler is trusted: Dask moves pickled objects, so connect only to a scheduler
+    you run yourself. Only plain ``tcp://HOST:PORT`` (or ``HOST:PORT``) is accepted; TLS and
+    UCX need security or transport settings this command does not take.
+
+    Parameters
+    ----------
+    address : str
+        ``tcp://HOST:PORT`` or ``HOST:PORT``.
+
+    Returns
+    -------
+    (str, str, int)
+        The normalised address ``tcp://HOST:PORT``, the host and the port.
+
+    Raises
+    ------
+    SpecError
+        Naming ``--scheduler`` and what is wrong.
+    """
+    text = str(address).strip()
+    scheme, sep, rest = text.partition("://")
+    if not sep:
+        scheme, rest = "tcp", text
+    hint = "give it as tcp://HOST:PORT (e.g. tcp://127.0.0.1:8786), or omit --scheduler."
+    if scheme.lower() not in _SCHEMES:
+        raise SpecError("--scheduler", f"the {scheme}:// protocol is not supported; {hint}")
+    host, colon, port_text = rest.rpartition(":")
+    host = host.strip("[]")
+    if not colon or not host or any(c in host for c in "/?#@ ") or not port_text.isdigit():
+        raise SpecError("--scheduler", f"{text!r} is not an address HOST:PORT; {hint}")
+    port = int(port_text)
+    if not 0 < port < 65536:
+        raise SpecError("--scheduler", f"port {port} is outside 1-65535; {hint}")
+    return f"tcp://{host}:{port}", host, port
+
+
+def _probe_scheduler(host: str, port: int, timeout: float) -> None:
+    """Check within ``timeout`` that a Dask server answers at host:port.
+
+    A Dask server speaks first: it sends its handshake, a message whose first eight bytes
+    are its length. A peer that stays silent, or whose first message could not be a
+    handshake (a web server, another protocol), is refused here, before Dask would wait
+    forever or try to allocate the length it read.
+    """
+    import socket
+    import struct
+
+    where = f"tcp://{host}:{port}"
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as sock:
+            sock.settimeout(timeout)
+            head = b""
+            while len(head) < 8:
+                chunk = sock.recv(8 - len(head))
+                if not chunk:
+                    raise SimulationError(f"the service at {where} closed the connection: it is not a "
+                                          "Dask scheduler. Check --scheduler.")
+                head += chunk
+    except TimeoutError:
+        raise SimulationError(f"the service at {where} accepted the connection but did not answer "
+                              f"within {timeout:g} s, as a Dask scheduler would. Check --scheduler.") from None
+    except OSError as exc:
+        raise SimulationError(f"cannot reach the Dask scheduler at {where}: {exc.strerror or exc}. "
+                              "Start it (dask scheduler) or check --scheduler.") from None
+    (length,) = struct.unpack("<Q", head)
+    if not 0 < length < 1 << 26:
+        raise SimulationError(f"the service at {where} does not speak the Dask protocol. Check --scheduler.")
+
+
+@contextlib.contextmanager
+def _sigint_deferred(*, reraise: bool = True) -> Iterator[None]:
+    """Hold Ctrl-C back while the block runs; raise it (``reraise``) when the block ends.
+
+    Dask's start-up and shutdown are not safe to interrupt at an arbitrary point (an
+    interrupted start-up left ``AssertionError: Status.init`` and hung workers); here a
+    Ctrl-C is only noted, and acted on once the block is done.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    seen: list[int] = []
+    old = signal.signal(signal.SIGINT, lambda signum, frame: seen.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+    if seen and reraise:
+        raise KeyboardInterrupt
+
+
+def _with_deadline(fn: Any, timeout: float) -> tuple[bool, Any, BaseException | None]:
+    """Run ``fn()`` in a daemon thread; (finished, value, error) after at most ``timeout`` s."""
+    box: dict[str, Any] = {}
+
+    def target() -> None:
+        try:
+            box["value"] = fn()
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller
+            box["error"] = exc
+
+    t = threading.Thread(target=target, daemon=True, name="lyapforce-deadline")
+    t.start()
+    t.join(timeout)
+    return (not t.is_alive(), box.get("value"), box.get("error"))
+
+
+class DaskSession:
+    """A Dask client (and LocalCluster) that always shuts down, within a bounded time.
+
+    On leaving the ``with`` block, normally or by an exception (Ctrl-C included): the
+    client and cluster are closed with a deadline of :data:`SHUTDOWN_TIMEOUT` s each, and
+    any worker process of the LocalCluster still alive is then killed, so that nothing is
+    left behind. SIGINT is held back while the cluster starts and while it shuts down, so
+    a second Ctrl-C cannot break the shutdown.
+
+    Parameters
+    ----------
+    scheduler : str, optional
+        Address of a running scheduler (validated by :func:`scheduler_address`, probed
+        within ``connect_timeout``); None starts a LocalCluster.
+    workers : int
+        LocalCluster worker processes.
+    connect_timeout : float
+        Seconds for reaching the scheduler, handshake included.
+    """
+
+    def __init__(self, scheduler: str | None, workers: int, *, connect_timeout: float = 10.0) -> None:
+        self.scheduler = scheduler
+        self.workers = int(workers)
+        self.connect_timeout = float(connect_timeout)
+        self.client: Any = None
+        self.cluster: Any = None
+        self.label = "LocalCluster" if scheduler is None else str(scheduler)
+        self.futures: list[Any] = []
+        self._children: list[Any] = []
+
+    def __enter__(self) -> DaskSession:
+        import dask
+        from dask.distributed import Client, LocalCluster
+
+        if self.scheduler is not None:
+            address, host, port = scheduler_address(self.scheduler)
+            self.label = address
+            _probe_scheduler(host, port, self.connect_timeout)
+            done, client, err = _with_deadline(
+                lambda: Client(address, timeout=f"{self.connect_timeout}s"), self.connect_timeout + 2.0
+            )
+            if not done or err is not None:
+                reason = "no answer in time" if not done else (str(err) or type(err).__name__)
+                if isinstance(err, KeyboardInterrupt):
+                    raise err
+                raise SimulationError(f"cannot connect to the Dask scheduler at {address}: {reason}. "
+                                      "Check --scheduler, or omit it for a LocalCluster.")
+            self.client = client
+            return self
+        import psutil
+
+        me = psutil.Process()
+        before = {p.pid for p in me.children(recursive=True)}
+        try:
+            with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}):
+                _start_forkserver()
+                with _sigint_deferred():
+                    try:
+                        # The workers ignore SIGINT (forked from a server that ignores it, and
+                        # the preload for restarted ones): a Ctrl-C sent to the whole process
+                        # group reaches only this process, which shuts them down.
+                        self.cluster = LocalCluster(
+                            n_workers=max(self.workers, 1), threads_per_worker=1, processes=True,
+                            dashboard_address=":0", silence_logs=50, preload=[_WORKER_PRELOAD],
+                        )
+                        self.client = Client(self.cluster)
+                    finally:
+                        self._children = [
+                            p for p in me.children(recursive=True)
+                            if p.pid not in before and not _is_helper(p, me.pid)
+                        ]
+        except (OSError, TimeoutError, ValueError, RuntimeError) as exc:
+            self._shutdown()
+            raise SimulationError(f"cannot start a Dask LocalCluster of {self.workers} workers: {exc}") from None
+        except BaseException:
+            self._shutdown()
+            raise
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._shutdown()
+
+    def _shutdown(self) -> None:
+        with _sigint_deferred(reraise=False):  # a second Ctrl-C cannot break the shutdown
+            if self.client is not None:
+                client = self.client
+                _with_deadline(lambda: client.close(timeout=SHUTDOWN_TIMEOUT), SHUTDOWN_TIMEOUT + 0.5)
+            if self.cluster is not None:
+                cluster = self.cluster
+                _with_deadline(lambda: cluster.close(timeout=SHUTDOWN_TIMEOUT), SHUTDOWN_TIMEOUT + 0.5)
+            self._kill_children()
+        self.client = self.cluster = None
+
+    def _kill_children(self) -> None:
+        import psutil
+
+        alive = []
+        for p in self._children:
+            with contextlib.suppress(psutil.Error):
+                if p.is_running():
+                    p.kill()
+                    alive.append(p)
+        psutil.wait_procs(alive, timeout=1.0)

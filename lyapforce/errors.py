@@ -17,6 +17,7 @@ __all__ = [
     "CertificateError",
     "SimulationError",
     "SolverInaccurateWarning",
+    "WorkLimitError",
 ]
 
 
@@ -85,3 +86,8 @@ class SimulationError(LyapforceError, RuntimeError):
 
 class SolverInaccurateWarning(UserWarning):
     """A solver returned an ``*_inaccurate`` status; results are re-checked but flagged."""
+
+
+class WorkLimitError(SpecError):
+    """Requested work (steps, runs, memory) exceeds a stated cap; the message gives the
+    estimate and the flag that overrides the cap (:mod:`lyapforce.limits`)."""

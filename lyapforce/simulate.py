@@ -46,6 +46,7 @@ import numpy as np
 
 from . import tolerances as tol
 from .errors import LyapforceError, SimulationError, SpecError
+from .limits import check_simulation
 from .spec import Gains, PlantBounds, Problem, RobotSpec, to_dict
 
 __all__ = [
@@ -768,6 +769,7 @@ def simulate(
         h = DEFAULT_CONTINUOUS_STEP if step is None else float(step)
         if not (math.isfinite(h) and 0 < h <= duration):
             raise SpecError("step", f"must be in (0, duration] s, got {step!r}.")
+    check_simulation(duration, h)  # refuse runaway work (--sample-period 1e-9) before it starts
 
     robot = _robot_for(problem) if robot is None else robot
     env = problem.environment

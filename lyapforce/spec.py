@@ -52,6 +52,7 @@ __all__ = [
     "problem_json_schema",
     "problem_schema_path",
     "unit_vector",
+    "positive_number",
     "default_problem",
     "default_problem_path",
     "to_dict",
@@ -93,6 +94,25 @@ def _positive(field_name: str, value: Any, *, unit: str = "") -> float:
         u = f" {unit}" if unit else ""
         raise SpecError(field_name, f"must be > 0{u}, got {v!r}.")
     return v
+
+
+def positive_number(field_name: str, value: Any, *, unit: str = "") -> float:
+    """``value`` as a float if it is a number in (0, :data:`MAGNITUDE_MAX`], else SpecError.
+
+    Parameters
+    ----------
+    field_name : str
+        The field or option for the message (``"--rho"``).
+    value : object
+        The value to check (a bool or text is refused).
+    unit : str
+        Unit for the message.
+
+    Returns
+    -------
+    float
+    """
+    return _positive(field_name, value, unit=unit)
 
 
 def _nonnegative(field_name: str, value: Any) -> float:

@@ -11,6 +11,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
+import numpy as np
 import typer
 
 from ..errors import LyapforceError, SolverInaccurateWarning
@@ -109,6 +110,10 @@ def guarded(fn: F) -> F:
             raise typer.Exit(BROKEN_PIPE) from None
         except LyapforceError as exc:
             fail(str(exc))
+        except (np.linalg.LinAlgError, FloatingPointError) as exc:
+            # A safety net: extreme but admitted inputs can still break a factorisation.
+            fail(f"the computation broke down numerically ({exc}); the inputs are probably far "
+                 "outside physical magnitudes: check their units.", code=1)
         except OSError as exc:  # a file that cannot be read or written: say which, no traceback
             where = f" {str(exc.filename)!r}" if getattr(exc, "filename", None) else ""
             fail(f"cannot access{where}: {exc.strerror or exc}.")

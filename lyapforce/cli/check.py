@@ -11,7 +11,7 @@ import math
 import typer
 
 from ..conditions import CheckResult, check
-from ..spec import Gains, PlantBounds, to_dict
+from ..spec import Gains, PlantBounds, positive_number, to_dict
 from ._common import emit_json, fail, guarded
 
 __all__ = ["register", "check_command", "render_check", "check_json"]
@@ -123,6 +123,7 @@ def check_command(
     if (k_min is None) != (k_max is None):
         fail("give both --k-min and --k-max (the stiffness range, N/m); for a single stiffness give the same value twice.")
     stiffness = None if k_min is None else (k_min, k_max)
+    rho = None if rho is None else positive_number("--rho", rho, unit="1/s")
     res = check(gains, bounds, rho=rho, stiffness=stiffness)
     # Issue 7: beside the certificate, the eigenvalue verdict of the linearised loop (27) over
     # the inertia bounds and the stiffness range; it needs the range, so only when one is given.

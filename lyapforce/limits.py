@@ -1,0 +1,187 @@
+"""Caps on the work one command may start, with the estimate that a refusal states.
+
+A mistyped flag (``--sample-period 1e-9``, ``--duration 1e9``, ``--runs 1e23``) would
+otherwise run until killed. Before a simulation or a campaign starts, its size is estimated
+(integration steps, runs, memory of the recorded traces, wall time) and refused above a
+stated cap with a :class:`~lyapforce.errors.WorkLimitError` that gives the estimate and the
+flag to override it. The caps are about a hundred times the default problem's work.
+
+The override is scoped: :func:`allow_large_work` (the CLI's ``lyapforce --force ...``)
+lifts the caps inside a ``with`` block, for the current thread or task only.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import contextvars
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+from .errors import WorkLimitError
+
+__all__ = [
+    "MAX_SIMULATION_STEPS",
+    "MAX_CAMPAIGN_RUNS",
+    "MAX_CAMPAIGN_STEPS",
+    "STEPS_PER_SECOND",
+    "BYTES_PER_SAMPLE",
+    "OVERRIDE_HINT",
+    "WorkEstimate",
+    "allow_large_work",
+    "large_work_allowed",
+    "check_simulation",
+    "check_campaign",
+]
+
+#: Integration steps of one simulation (the default problem: 5 000).
+MAX_SIMULATION_STEPS = 1_000_000
+#: Runs of one campaign (the default: 100).
+MAX_CAMPAIGN_RUNS = 100_000
+#: Integration steps of all runs of one campaign together.
+MAX_CAMPAIGN_STEPS = 50_000_000
+#: Measured speed of the Python simulation loop on a UR5 (2-core machine), steps per second;
+#: used only for the time estimate in messages.
+STEPS_PER_SECOND = 8_000.0
+#: Measured memory of one recorded control sample (traces kept for plots and metrics), bytes.
+BYTES_PER_SAMPLE = 1_600.0
+#: What a refusal tells the user to do to run the work anyway.
+OVERRIDE_HINT = "put --force before the command (lyapforce --force simulate ...) to run it anyway"
+
+_ALLOWED: contextvars.ContextVar[bool] = contextvars.ContextVar("lyapforce_large_work", default=False)
+
+
+@dataclass(frozen=True)
+class WorkEstimate:
+    """The estimated size of a piece of work.
+
+    Parameters
+    ----------
+    steps : int
+        Integration steps in total.
+    runs : int
+        Simulations.
+    memory_bytes : float
+        Memory of the recorded traces, bytes.
+    seconds : float
+        Wall time on one core, s.
+    """
+
+    steps: int
+    runs: int
+    memory_bytes: float
+    seconds: float
+
+    def describe(self) -> str:
+        """The estimate in words (``"about 2e+07 steps, 3.2 GB, 40 min"``)."""
+        mem = f"{_size(self.memory_bytes)} of traces, " if self.memory_bytes > 0 else ""
+        return (f"about {self.steps:.3g} integration steps in {self.runs:.3g} run(s), "
+                f"{mem}{_duration(self.seconds)} on one core")
+
+
+def _size(b: float) -> str:
+    for unit, f in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
+        if b >= f:
+            return f"{b / f:.3g} {unit}"
+    return f"{b / 1e3:.3g} kB"
+
+
+def _duration(s: float) -> str:
+    for unit, f in (("years", 3.15e7), ("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
+        if s >= f:
+            return f"{s / f:.3g} {unit}"
+    return f"{s:.3g} s"
+
+
+@contextlib.contextmanager
+def allow_large_work(allowed: bool = True) -> Iterator[None]:
+    """Lift (or with ``allowed=False`` restore) the caps inside the block.
+
+    Parameters
+    ----------
+    allowed : bool
+        Whether work above the caps may run.
+    """
+    token = _ALLOWED.set(bool(allowed))
+    try:
+        yield
+    finally:
+        _ALLOWED.reset(token)
+
+
+def large_work_allowed() -> bool:
+    """Whether the caps are lifted (:func:`allow_large_work`)."""
+    return _ALLOWED.get()
+
+
+def _steps(duration: float, step: float) -> int:
+    n = duration / step
+    return int(n) if math.isfinite(n) and n < 1e300 else 10**300
+
+
+def check_simulation(duration: float, step: float, *, field: str = "simulation") -> WorkEstimate:
+    """Estimate one simulation and refuse it above :data:`MAX_SIMULATION_STEPS`.
+
+    Parameters
+    ----------
+    duration : float
+        Simulated time, s.
+    step : float
+        Integration step, s (the sample period over the substeps, or the continuous step).
+    field : str
+        The setting named in the message.
+
+    Returns
+    -------
+    WorkEstimate
+
+    Raises
+    ------
+    WorkLimitError
+        Above the cap, unless :func:`allow_large_work` is active.
+    """
+    steps = _steps(duration, step)
+    est = WorkEstimate(steps, 1, steps * BYTES_PER_SAMPLE, steps / STEPS_PER_SECOND)
+    if steps > MAX_SIMULATION_STEPS and not large_work_allowed():
+        raise WorkLimitError(
+            field,
+            f"a run of {duration:g} s with a step of {step:g} s is {est.describe()}; the cap is "
+            f"{MAX_SIMULATION_STEPS:.3g} steps. Shorten the duration or lengthen the sample period, "
+            f"or {OVERRIDE_HINT}.",
+        )
+    return est
+
+
+def check_campaign(runs: int, steps_per_run: int, *, field: str = "--runs") -> WorkEstimate:
+    """Estimate a campaign and refuse it above :data:`MAX_CAMPAIGN_RUNS` or :data:`MAX_CAMPAIGN_STEPS`.
+
+    Parameters
+    ----------
+    runs : int
+        Number of runs.
+    steps_per_run : int
+        Integration steps of each run.
+    field : str
+        The setting named in the message.
+
+    Returns
+    -------
+    WorkEstimate
+
+    Raises
+    ------
+    WorkLimitError
+        Above a cap, unless :func:`allow_large_work` is active.
+    """
+    total = int(runs) * int(steps_per_run)
+    est = WorkEstimate(total, int(runs), 0.0, total / STEPS_PER_SECOND)
+    if large_work_allowed():
+        return est
+    if runs > MAX_CAMPAIGN_RUNS or total > MAX_CAMPAIGN_STEPS:
+        raise WorkLimitError(
+            field,
+            f"{runs:.3g} runs of {steps_per_run:.3g} steps each are {est.describe()}; the caps are "
+            f"{MAX_CAMPAIGN_RUNS:.3g} runs and {MAX_CAMPAIGN_STEPS:.3g} steps. Use fewer runs or shorter "
+            f"ones, or {OVERRIDE_HINT.replace('simulate', 'campaign')}.",
+        )
+    return est
