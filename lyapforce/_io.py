@@ -72,15 +72,35 @@ def check_writable(path: str | Path, *, folder: bool = False) -> Path:
     else:
         if p.is_dir():
             raise OutputError(f"{str(p)!r} is a folder; give a file name.")
+        _refuse_special(p)
         probe = p.parent if str(p.parent) else Path(".")
         if not probe.is_dir():
             raise OutputError(f"folder {str(probe)!r} does not exist; create it or choose another path.")
-    if not os.access(probe, os.W_OK | os.X_OK):
+    if not os.access(probe, os.W_OK | os.X_OK) or not _can_create_in(probe):
         raise OutputError(f"folder {str(probe)!r} is not writable; choose another path.")
     if not folder and p.exists() and not os.access(p, os.W_OK):
         # os.replace would still succeed in a writable folder, but the user protected the file.
         raise OutputError(f"{str(p)!r} is read-only; choose another path or make it writable.")
     return p
+
+
+def _can_create_in(folder: Path) -> bool:
+    # os.access says yes to root even on a read-only mount: try it.
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".lyapforce-probe.", dir=folder)
+    except OSError:
+        return False
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(tmp)
+    return True
+
+
+def _refuse_special(p: Path) -> None:
+    # Replacing a device (/dev/full), a pipe or a socket by a regular file would be wrong.
+    if p.exists() and not p.is_file():
+        raise OutputError(f"{str(p)!r} is not a regular file (a device, pipe or socket); "
+                          "give the path of a file.")
 
 
 def _write_temp(target: Path, data: bytes | Callable[[Path], None]) -> Path:
@@ -132,6 +152,7 @@ def atomic_write_many(files: Mapping[str | Path, bytes | str | Callable[[Path], 
     try:
         for target, content in files.items():
             t = Path(target)
+            _refuse_special(t)
             try:
                 t.parent.mkdir(parents=True, exist_ok=True)
                 data = content.encode("utf-8") if isinstance(content, str) else content

@@ -32,6 +32,8 @@ __all__ = [
     "large_work_allowed",
     "check_simulation",
     "check_campaign",
+    "check_samples",
+    "MAX_BOUND_SAMPLES",
 ]
 
 #: Integration steps of one simulation (the default problem: 5 000).
@@ -183,5 +185,40 @@ def check_campaign(runs: int, steps_per_run: int, *, field: str = "--runs") -> W
             f"{runs:.3g} runs of {steps_per_run:.3g} steps each are {est.describe()}; the caps are "
             f"{MAX_CAMPAIGN_RUNS:.3g} runs and {MAX_CAMPAIGN_STEPS:.3g} steps. Use fewer runs or shorter "
             f"ones, or {OVERRIDE_HINT.replace('simulate', 'campaign')}.",
+        )
+    return est
+
+
+#: Sample points of one bound search (the default: 512).
+MAX_BOUND_SAMPLES = 1_000_000
+#: Measured cost of one sample of a bound search (B, its derivative), s.
+SECONDS_PER_BOUND_SAMPLE = 2.0e-4
+
+
+def check_samples(samples: int, *, field: str = "--samples") -> WorkEstimate:
+    """Refuse a bound search of more than :data:`MAX_BOUND_SAMPLES` points.
+
+    Parameters
+    ----------
+    samples : int
+        Sample points.
+    field : str
+        The setting named in the message.
+
+    Returns
+    -------
+    WorkEstimate
+
+    Raises
+    ------
+    WorkLimitError
+        Above the cap, unless :func:`allow_large_work` is active.
+    """
+    est = WorkEstimate(int(samples), 0, 0.0, samples * SECONDS_PER_BOUND_SAMPLE)
+    if samples > MAX_BOUND_SAMPLES and not large_work_allowed():
+        raise WorkLimitError(
+            field,
+            f"{samples:.3g} sample points take about {_duration(est.seconds)} on one core; the cap is "
+            f"{MAX_BOUND_SAMPLES:.3g}. Use fewer, or {OVERRIDE_HINT.replace('simulate', 'bounds')}.",
         )
     return est

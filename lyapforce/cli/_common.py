@@ -167,6 +167,10 @@ def output_path(path: Path | None, field: str, suffixes: tuple[str, ...]) -> Pat
         raise SpecError(field, f"folder {str(parent)!r} is not writable; choose another path.")
     if path.is_dir():
         raise SpecError(field, f"{str(path)!r} is a folder; give a file name.")
-    if path.exists() and not os.access(path, os.W_OK):
-        raise SpecError(field, f"{str(path)!r} is read-only; choose another path or make it writable.")
+    from .._io import OutputError, check_writable
+
+    try:
+        check_writable(path)
+    except OutputError as exc:
+        raise SpecError(field, str(exc)) from None
     return path

@@ -14,6 +14,7 @@ import typer
 
 from ..bounds import DEFAULT_SAMPLES, compute_bounds
 from ..errors import SingularWorkspaceError, SpecError
+from ..limits import check_samples
 from ..robots import BRANCHES, SUGGESTED_WORKSPACES, load_robot
 from ..spec import RobotSpec, Workspace, default_problem
 from ._common import emit_json, fail, guarded
@@ -69,9 +70,14 @@ def parse_names(text: str | None) -> tuple[str, ...]:
 
 
 def parse_floats(option: str, text: str | None) -> tuple[float, ...]:
-    """Comma-separated numbers as a tuple of floats (no evaluation)."""
+    """Comma-separated numbers as a tuple of floats (no evaluation); an empty item is an error."""
+    if text is None:
+        return ()
+    items = [p.strip() for p in text.split(",")]
+    if any(not p for p in items):
+        raise SpecError(option, f"{text!r} has an empty item; give numbers separated by commas, e.g. 0,1.57.")
     out = []
-    for p in parse_names(text):
+    for p in items:
         try:
             out.append(float(p))
         except ValueError:
@@ -96,14 +102,15 @@ def bounds_command(
     ),
     e_max: float | None = typer.Option(None, "--e-max", help="Error radius e_max of (28), m (> 0)."),
     branch: str | None = typer.Option(None, "--branch", help=f"IK branch: {', '.join(BRANCHES)}."),
-    samples: int = typer.Option(DEFAULT_SAMPLES, "--samples", help="Sobol points besides the 27 structured ones."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the Sobol sequence."),
+    samples: int = typer.Option(DEFAULT_SAMPLES, "--samples", min=0, help="Sobol points besides the 27 structured ones."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed of the Sobol sequence (>= 0)."),
     safety_factor: float = typer.Option(1.0, "--safety-factor", help=">= 1: multiplies λ_M and Φ, divides λ_m."),
     no_refine: bool = typer.Option(False, "--no-refine", help="Skip the local refinement of the extremes."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     """λ_m, λ_M and Φ of an arm over a workspace box (a sampled estimate), eqs. (28), (37)."""
+    check_samples(samples)
     default = default_problem()
     if robot is not None and urdf is not None:
         fail("give either --robot or --urdf, not both.")

@@ -79,7 +79,7 @@ def register(app: typer.Typer) -> None:
         scenario: Annotated[str, typer.Option("--scenario", help="Scenario of every run.")] = "unplanned",
         controller: Annotated[str, typer.Option("--controller", help="paper or full.")] = "paper",
         duration: Annotated[float | None, typer.Option("--duration", help="Simulated time of each run, s.")] = None,
-        seed: Annotated[int, typer.Option("--seed", help="Seed of the sampled uncertainty.")] = 0,
+        seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the sampled uncertainty (>= 0).")] = 0,
         kp: Annotated[float | None, typer.Option("--kp", help=GAIN_FLAG_HELP["kp"])] = None,
         kd: Annotated[float | None, typer.Option("--kd", help=GAIN_FLAG_HELP["kd"])] = None,
         kf: Annotated[float | None, typer.Option("--kf", help=GAIN_FLAG_HELP["kf"])] = None,

@@ -142,7 +142,7 @@ def register(app: typer.Typer) -> None:
         sensor_filter: Annotated[
             float, typer.Option("--filter", help="Force-sensor first-order filter time constant, s.")
         ] = 0.0,
-        seed: Annotated[int, typer.Option("--seed", help="Seed of the sensor noise.")] = 0,
+        seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the sensor noise (>= 0).")] = 0,
         json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
         plot: Annotated[Path | None, typer.Option("--plot", help="Save the run's figure (.png or .svg).")] = None,
         quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars or messages.")] = False,

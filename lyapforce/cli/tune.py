@@ -260,6 +260,13 @@ def _check_report_dir(path: Path) -> None:
     parent = path if path.exists() else path.parent
     if not parent.exists():
         raise SpecError("--report", f"folder {str(parent)!r} does not exist; create it or choose another path.")
+    from .._io import OutputError, check_writable
+
+    try:  # a read-only folder fails now, not after the work
+        for name in ("report.html", "report.pdf"):
+            check_writable(path / name) if path.is_dir() else check_writable(path, folder=True)
+    except OutputError as exc:
+        raise SpecError("--report", str(exc)) from None
 
 
 def write_tune_report(

@@ -1,0 +1,47 @@
+"""``lyapforce validate``: check a problem file strictly, or print its JSON Schema.
+
+A thin layer over :func:`lyapforce.spec.load_problem` (the one strict loader every command
+uses) and :func:`lyapforce.spec.problem_json_schema`. It does no work beyond reading the
+file, so it is safe in editors, pre-commit hooks and CI.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from ..spec import problem_json_schema
+from ._common import emit_json, guarded, load_problem_arg
+
+__all__ = ["register", "validate_command"]
+
+
+@guarded
+def validate_command(
+    problem: Path | None = typer.Argument(  # noqa: B008 - typer idiom
+        None, help="TOML problem file; the built-in default when omitted."
+    ),
+    as_json: bool = typer.Option(False, "--json", help="Print the problem as read (defaults filled in) as JSON."),
+    schema: bool = typer.Option(False, "--schema", help="Print the JSON Schema of problem files and exit."),
+) -> None:
+    """Check a problem file (types, keys, values) without running anything; exit 2 naming the field."""
+    if schema:
+        emit_json(problem_json_schema())
+        return
+    prob = load_problem_arg(problem)
+    if as_json:
+        emit_json(prob)
+    else:
+        typer.echo(f"{'the built-in default' if problem is None else str(problem)}: a valid problem ({prob.name}).")
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``validate`` command to ``app``.
+
+    Parameters
+    ----------
+    app : typer.Typer
+        The CLI application.
+    """
+    app.command("validate")(validate_command)
