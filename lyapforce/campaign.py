@@ -566,13 +566,15 @@ def _run_dask(
     problem: Problem, gains: Gains, samples: list[CampaignSample], kwargs: dict[str, Any],
     scheduler: str | None, workers: int, bar: Any, results: list[CampaignRun], connect_timeout: float,
 ) -> tuple[str, int]:
-    try:
-        from dask.distributed import as_completed
-    except ImportError:  # pragma: no cover - dask is a declared extra
+    import importlib.util
+
+    if importlib.util.find_spec("distributed") is None:  # pragma: no cover - a declared extra
         raise SimulationError(
             "campaigns need dask.distributed: pip install 'lyapforce[distributed]', or use workers=0."
-        ) from None
+        )
     with DaskSession(scheduler, workers, connect_timeout=connect_timeout) as session:
+        from dask.distributed import as_completed
+
         client = session.client
         used = len(client.scheduler_info().get("workers", {}))
         pf, gf = client.scatter([problem, gains], broadcast=True)
@@ -790,13 +792,12 @@ class DaskSession:
         self._children: list[Any] = []
 
     def __enter__(self) -> DaskSession:
-        import dask
-        from dask.distributed import Client, LocalCluster
-
         if self.scheduler is not None:
             address, host, port = scheduler_address(self.scheduler)
             self.label = address
-            _probe_scheduler(host, port, self.connect_timeout)
+            _probe_scheduler(host, port, self.connect_timeout)  # before Dask's (slow) import
+            from dask.distributed import Client
+
             done, client, err = _with_deadline(
                 lambda: Client(address, timeout=f"{self.connect_timeout}s"), self.connect_timeout + 2.0
             )
@@ -808,7 +809,9 @@ class DaskSession:
                                       "Check --scheduler, or omit it for a LocalCluster.")
             self.client = client
             return self
+        import dask
         import psutil
+        from dask.distributed import Client, LocalCluster
 
         me = psutil.Process()
         before = {p.pid for p in me.children(recursive=True)}

@@ -87,10 +87,13 @@ def test_check_overflowing_window_is_a_clear_error_without_warnings():
     big = ["--kp", "1e308", "--kd", "1e308", "--kf", "1e308", "--ki", "1e308"]
     res = run(["check", *big, "--lambda-max", "1e-308", "--phi", "0"])
     assert res.exit_code == 2 and "Traceback" not in res.output
-    assert "ρ window cannot be computed" in res.output and "rho: must be finite" not in res.output
+    # Since issue 12 such magnitudes are refused where they enter (spec.MAGNITUDE_MAX), naming
+    # the field, before any window is computed.
+    assert "gains.kp" in res.output and "out of range" in res.output
+    assert "rho: must be finite" not in res.output
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        with pytest.raises(SpecError, match="overflow or underflow"):
+        with pytest.raises(SpecError, match="out of range"):
             check(Gains(1e308, 1e308, 1e308, 1e308), PlantBounds(lambda_max=1e-308, phi=0))
 
 

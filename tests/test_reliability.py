@@ -1,0 +1,598 @@
+"""Regression tests of issue 12 (reliability): one test class per numbered finding.
+
+No hang (warnings, runaway work, silent schedulers), no traceback (bad files and flags),
+nothing half-written (atomic outputs), nothing left behind (interrupts).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+import typer
+from typer.testing import CliRunner
+
+from lyapforce._io import OutputError, atomic_write, atomic_write_many, check_writable
+from lyapforce.cli import app
+from lyapforce.cli._common import BROKEN_PIPE, INTERRUPTED, guarded
+from lyapforce.errors import SimulationError, SolverInaccurateWarning, SpecError, WorkLimitError
+from lyapforce.limits import (
+    MAX_CAMPAIGN_RUNS,
+    allow_large_work,
+    check_campaign,
+    check_samples,
+    check_simulation,
+)
+from lyapforce.spec import (
+    MAGNITUDE_MAX,
+    MAX_FILE_BYTES,
+    Environment,
+    Gains,
+    PlantBounds,
+    RobotSpec,
+    default_problem,
+    load_problem,
+    problem_json_schema,
+    problem_schema_path,
+    unit_vector,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+runner = CliRunner()
+GAINS = ["--kp", "2000", "--kd", "200", "--kf", "1", "--ki", "5"]
+
+
+def _cli(*args: str, timeout: float = 120.0, **kw: object) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
+    return subprocess.run([sys.executable, "-m", "lyapforce", *args], capture_output=True, text=True,
+                          timeout=timeout, env=env, cwd=ROOT, **kw)
+
+
+@contextlib.contextmanager
+def watchdog(seconds: float):
+    """Fail (instead of hanging the suite) when the block runs longer than ``seconds``."""
+
+    def boom(signum, frame):  # noqa: ANN001
+        raise TimeoutError(f"did not return within {seconds} s")
+
+    old = signal.signal(signal.SIGALRM, boom)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def _app_with(body) -> typer.Typer:  # noqa: ANN001
+    """A one-command app whose command body is ``body``, behind the CLI's own ``guarded``."""
+    a = typer.Typer()
+
+    @a.command()
+    @guarded
+    def run() -> None:
+        body()
+
+    @a.command()
+    def other() -> None:  # a second command, so that typer keeps the name "run"
+        pass
+
+    return a
+
+
+# ------------------------------------------------------------------ 1: warnings cannot loop
+class TestWarningPolicy:
+    def test_overflowing_rho_returns_within_seconds(self) -> None:
+        t0 = time.perf_counter()
+        r = _cli("check", *GAINS, "--lambda-max", "31.6", "--phi", "16.7", "--rho", "1e308", timeout=60)
+        assert time.perf_counter() - t0 < 60
+        assert r.returncode == 2, r.stderr
+        assert "Traceback" not in r.stderr
+        assert r.stderr.startswith("error: --rho:")
+
+    def test_each_warning_printed_once_after_the_command(self) -> None:
+        def body() -> None:
+            for _ in range(10_000):  # the same numpy overflow, many times
+                with np.errstate(over="warn"):
+                    np.float64(1e308) * np.float64(10.0)
+            warnings.warn("solver inaccurate; re-checked", SolverInaccurateWarning, stacklevel=1)
+            warnings.warn("solver inaccurate; re-checked", SolverInaccurateWarning, stacklevel=1)
+            warnings.warn("old API", DeprecationWarning, stacklevel=1)
+            typer.echo("done")
+
+        with watchdog(20):
+            r = runner.invoke(_app_with(body), ["run"])
+        assert r.exit_code == 0, r.output
+        lines = r.stderr.splitlines()
+        assert lines.count("warning: solver inaccurate; re-checked") == 1
+        assert sum("overflow" in line for line in lines) == 1
+        assert all(line.startswith("warning: ") for line in lines)
+        assert not any("old API" in line for line in lines)  # deprecations are not the user's
+        assert r.stdout.strip() == "done"
+
+    def test_warnings_print_before_the_error_line(self) -> None:
+        def body() -> None:
+            warnings.warn("first", RuntimeWarning, stacklevel=1)
+            raise SpecError("gains.kp", "bad")
+
+        r = runner.invoke(_app_with(body), ["run"])
+        assert r.exit_code == 2
+        assert r.stderr.splitlines() == ["warning: first (RuntimeWarning).", "error: gains.kp: bad"]
+
+
+# ------------------------------------------------------------------ 2: interrupts
+class TestInterrupts:
+    def test_keyboard_interrupt_is_one_line_and_exit_130(self) -> None:
+        def body() -> None:
+            raise KeyboardInterrupt
+
+        r = runner.invoke(_app_with(body), ["run"])
+        assert r.exit_code == INTERRUPTED == 130
+        assert r.stderr == "error: interrupted.\n"
+
+    def test_deferred_sigint_is_raised_after_the_block(self) -> None:
+        from lyapforce.campaign import _sigint_deferred
+
+        reached_end = False
+        with pytest.raises(KeyboardInterrupt):
+            with _sigint_deferred():
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.05)
+                reached_end = True  # the block was not cut short
+        assert reached_end
+        # and, for a shutdown, swallowed:
+        with _sigint_deferred(reraise=False):
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)
+
+    @staticmethod
+    def _interrupt_campaign(extra: list[str], wait_children: int) -> tuple[int, float, str, list[int]]:
+        import psutil
+
+        env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
+        cmd = [sys.executable, "-m", "lyapforce", "campaign", "--runs", "100000", "--duration", "0.01",
+               "--quiet", *GAINS, *extra]
+        p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
+                             env=env, cwd=ROOT)
+        pg = os.getpgid(p.pid)
+        try:
+            proc = psutil.Process(p.pid)
+            t0 = time.time()
+            # "Started working": its workers exist (cluster) or it has run for a while (in-process).
+            while time.time() - t0 < 150:
+                if p.poll() is not None:
+                    break
+                if wait_children and len(proc.children(recursive=True)) >= wait_children:
+                    time.sleep(2.0)
+                    break
+                if not wait_children and time.time() - t0 > 20:
+                    break
+                time.sleep(0.2)
+            assert p.poll() is None, p.stderr.read().decode()
+            os.killpg(pg, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole group
+            t1 = time.time()
+            _, err = p.communicate(timeout=30)
+            took = time.time() - t1
+            time.sleep(0.3)
+            left = [q.pid for q in psutil.process_iter(["pid"]) if _pgid(q.pid) == pg
+                    and q.status() != psutil.STATUS_ZOMBIE]
+            return p.returncode, took, err.decode(), left
+        finally:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(pg, signal.SIGKILL)
+
+    @pytest.mark.slow
+    def test_ctrl_c_stops_a_local_cluster_campaign_and_leaves_nothing(self) -> None:
+        rc, took, err, left = self._interrupt_campaign(["--workers", "2"], wait_children=4)
+        assert rc == 130, err
+        assert err == "error: interrupted.\n"
+        assert took < 2.5, took  # 2 s, plus the test's own polling
+        assert left == []
+
+    @pytest.mark.slow
+    def test_ctrl_c_stops_an_in_process_campaign(self) -> None:
+        rc, took, err, left = self._interrupt_campaign(["--workers", "0"], wait_children=0)
+        assert rc == 130, err
+        assert err == "error: interrupted.\n"
+        assert took < 2.5, took
+        assert left == []
+
+
+def _pgid(pid: int) -> int | None:
+    try:
+        return os.getpgid(pid)
+    except (ProcessLookupError, PermissionError):
+        return None
+
+
+# ------------------------------------------------------------------ 3, 4: the strict loader
+def _write(tmp_path: Path, text: str | bytes, name: str = "p.toml") -> Path:
+    p = tmp_path / name
+    if isinstance(text, bytes):
+        p.write_bytes(text)
+    else:
+        p.write_text(text, encoding="utf-8")
+    return p
+
+
+BOUNDS = "[bounds]\nlambda_max = 30.0\nphi = 10.0\n"
+BAD_FILES = {
+    "not-utf8": (b"name = \"\xff\xfe\"\n" + BOUNDS.encode(), "problem", "not UTF-8"),
+    "deep-tables": ("x = " + "[" * 600 + "]" * 600 + "\n" + BOUNDS, "problem", "nest"),
+    "deep-dotted": ("[" + ".".join(["a"] * 300) + "]\n" + BOUNDS, "problem", "nested"),
+    "int-beyond-float": ("[bounds]\nlambda_max = " + "9" * 400 + "\nphi = 1.0\n", "bounds.lambda_max",
+                         "finite"),
+    "bounds-without-phi": ("[bounds]\nlambda_max = 30.0\n", "bounds.phi", r"missing key phi in \[bounds\]"),
+    "partial-gains": (BOUNDS + "[gains]\nkp = 2000.0\nkf = 1.0\n", "gains.kd", r"kd, ki in \[gains\]"),
+    "lock-is-a-number": (BOUNDS + "[robot]\nname = \"ur5\"\nlock = 5\n", "robot.lock", "list of names"),
+    "lock-values-text": (BOUNDS + "[robot]\nlock_values = \"\"\n", "robot.lock_values", "list of numbers"),
+    "lock-values-table": (BOUNDS + "[robot]\nlock_values = {a = 1}\n", "robot.lock_values", "list of numbers"),
+    "frame-numbers": (BOUNDS + "[robot]\nframe = [1, 2]\n", "robot.frame", "text"),
+    "frame-empty-list": (BOUNDS + "[robot]\nframe = []\n", "robot.frame", "text"),
+    "frame-empty": (BOUNDS + "[robot]\nframe = \"\"\n", "robot.frame", "empty"),
+    "bool-number": ("[bounds]\nlambda_max = 30.0\nphi = 10.0\nlambda_min = true\n", "bounds.lambda_min",
+                    "expected a number"),
+    "quoted-number": (BOUNDS + "[gains]\nkp = 1.0\nkd = 1.0\nki = 1.0\nkf = \"1e3\"\n", "gains.kf",
+                      "without quotes"),
+    "name-not-text": ("name = 5\n" + BOUNDS, "name", "text"),
+    "branch-not-text": (BOUNDS + "[robot]\n[workspace]\nbranch = 3\n", "workspace.branch", "text"),
+    "normal-short": (BOUNDS + "[environment]\nnormal = [0, 1]\n", "environment.normal", "three numbers"),
+    "normal-text": (BOUNDS + "[environment]\nnormal = [0, 0, \"1\"]\n", "environment.normal", "number"),
+    "limit-text": (BOUNDS + "[limits]\nkp = [\"1\", 2]\n", "limits.kp.min", "number"),
+    "table-is-value": ("bounds = 3\n", "bounds", "table"),
+    "unknown-key": (BOUNDS + "[task]\nforc = 3\n", "task.forc", "unknown key"),
+    "huge-value": ("[bounds]\nlambda_max = 1e300\nphi = 1.0\n", "bounds.lambda_max", "out of range"),
+}
+
+
+class TestStrictLoader:
+    @pytest.mark.parametrize("case", sorted(BAD_FILES), ids=sorted(BAD_FILES))
+    def test_bad_file_names_field_and_file(self, tmp_path: Path, case: str) -> None:
+        text, field, what = BAD_FILES[case]
+        path = _write(tmp_path, text)
+        with pytest.raises(SpecError, match=what) as info:
+            load_problem(path)
+        assert info.value.field == field or info.value.field.startswith(field + "[")
+        assert str(path) in str(info.value)
+
+    @pytest.mark.parametrize("case", ["not-utf8", "deep-tables", "partial-gains", "frame-numbers"])
+    def test_cli_exit_2_one_line(self, tmp_path: Path, case: str) -> None:
+        path = _write(tmp_path, BAD_FILES[case][0])
+        r = runner.invoke(app, ["validate", str(path)])
+        assert r.exit_code == 2, r.output
+        assert r.exception is None or isinstance(r.exception, SystemExit)
+        lines = r.stderr.splitlines()
+        assert len(lines) == 1 and lines[0].startswith("error: ") and str(path) in lines[0]
+
+    def test_file_size_limit(self, tmp_path: Path) -> None:
+        path = _write(tmp_path, BOUNDS + "#" * (MAX_FILE_BYTES + 1) + "\n")
+        with pytest.raises(SpecError, match="larger than"):
+            load_problem(path)
+
+    @pytest.mark.parametrize("value", [True, "1.0", None, [1.0]], ids=["bool", "text", "none", "list"])
+    def test_dataclasses_take_exact_types(self, value: object) -> None:
+        with pytest.raises(SpecError, match="gains.kp"):
+            Gains(kp=value, kd=1.0, kf=1.0, ki=1.0)  # type: ignore[arg-type]
+
+    def test_text_fields_refuse_non_text(self) -> None:
+        with pytest.raises(SpecError, match="bounds.source"):
+            PlantBounds(lambda_max=1.0, phi=1.0, source=3)  # type: ignore[arg-type]
+        with pytest.raises(SpecError, match="robot.lock"):
+            RobotSpec(lock=5)  # type: ignore[arg-type]
+
+    def test_valid_examples_still_load(self) -> None:
+        for path in sorted((ROOT / "examples").glob("*.toml")):
+            assert load_problem(path).name
+
+
+# ------------------------------------------------------------------ 5: normals, scaled first
+class TestNormals:
+    @pytest.mark.parametrize("v, expect", [([0, 0, -1e200], (0.0, 0.0, -1.0)), ([0, 0, 1e-200], (0.0, 0.0, 1.0)),
+                                           ([3e-300, 4e-300, 0], (0.6, 0.8, 0.0)),
+                                           ([-1e308, 1e308, 0], (-math.sqrt(0.5), math.sqrt(0.5), 0.0))],
+                             ids=["overflow", "underflow", "tiny-345", "huge-diag"])
+    def test_extreme_sizes_keep_the_direction(self, v: list[float], expect: tuple[float, ...]) -> None:
+        n = Environment(normal=v).normal
+        np.testing.assert_allclose(n, expect, rtol=0, atol=1e-15)
+
+    def test_against_numpy_at_random_vectors(self, rng: np.random.Generator) -> None:
+        for _ in range(200):
+            v = rng.normal(size=3) * 10.0 ** rng.uniform(-5, 5)
+            n = np.array(unit_vector("n", list(v)))
+            assert abs(np.linalg.norm(n) - 1.0) < 1e-15 * 4  # unit length, residual
+            np.testing.assert_allclose(n, v / np.linalg.norm(v), rtol=0, atol=1e-15)
+
+    def test_zero_refused(self) -> None:
+        with pytest.raises(SpecError, match="non-zero"):
+            Environment(normal=[0.0, 0.0, 0.0])
+        with pytest.raises(SpecError, match="non-zero"):
+            Environment(normal=[0.0, -0.0, 0.0])
+
+
+# ------------------------------------------------------------------ 4: lenient flags
+class TestFlags:
+    @pytest.mark.parametrize("cmd", [["bounds"], ["simulate"], ["campaign"]], ids=["bounds", "simulate", "campaign"])
+    def test_negative_seed_refused_at_parse(self, cmd: list[str]) -> None:
+        r = runner.invoke(app, [*cmd, "--seed", "-1"])
+        assert r.exit_code == 2
+        assert "--seed" in r.output
+
+    def test_empty_lock_values_items_refused(self) -> None:
+        r = runner.invoke(app, ["bounds", "--lock-values", ",,,"])
+        assert r.exit_code == 2
+        assert r.stderr.startswith("error: --lock-values:")
+
+    def test_huge_samples_refused_with_estimate_and_flag(self) -> None:
+        r = runner.invoke(app, ["bounds", "--samples", "100000000000000000000"])
+        assert r.exit_code == 2
+        assert "--samples" in r.stderr and "--force" in r.stderr and "years" in r.stderr
+
+
+# ------------------------------------------------------------------ 6: scheduler addresses
+@contextlib.contextmanager
+def _server(reply: bytes | None):
+    """A TCP server on localhost that sends ``reply`` on connect (None: stays silent)."""
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(4)
+    stop = threading.Event()
+    conns: list[socket.socket] = []
+
+    def serve() -> None:
+        srv.settimeout(0.1)
+        while not stop.is_set():
+            try:
+                c, _ = srv.accept()
+            except OSError:
+                continue
+            conns.append(c)
+            if reply is not None:
+                with contextlib.suppress(OSError):
+                    c.sendall(reply)
+
+    t = threading.Thread(target=serve, daemon=True)
+    t.start()
+    try:
+        yield srv.getsockname()[1]
+    finally:
+        stop.set()
+        t.join(2)
+        for c in conns:
+            c.close()
+        srv.close()
+
+
+class TestScheduler:
+    @pytest.mark.parametrize("address", ["tls://127.0.0.1:8786", "ucx://127.0.0.1:8786", "inproc://x",
+                                         "127.0.0.1", "tcp://:8786", "tcp://h:99999", "tcp://h:abc", ""],
+                             ids=["tls", "ucx", "inproc", "no-port", "no-host", "port-range", "port-text",
+                                  "empty"])
+    def test_bad_addresses_refused_before_connecting(self, address: str) -> None:
+        from lyapforce.campaign import scheduler_address
+
+        with pytest.raises(SpecError, match="--scheduler"):
+            scheduler_address(address)
+
+    def test_plain_host_port_is_tcp(self) -> None:
+        from lyapforce.campaign import scheduler_address
+
+        assert scheduler_address("localhost:8786") == ("tcp://localhost:8786", "localhost", 8786)
+
+    def test_silent_peer_times_out(self) -> None:
+        from lyapforce.campaign import DaskSession
+
+        with _server(None) as port:
+            t0 = time.perf_counter()
+            with pytest.raises(SimulationError, match="did not answer within 0.5 s"):
+                DaskSession(f"tcp://127.0.0.1:{port}", 0, connect_timeout=0.5).__enter__()
+            assert time.perf_counter() - t0 < 3.0
+
+    @pytest.mark.parametrize("reply", [b"HTTP/1.1 400 Bad Request\r\n\r\n", b"\xff" * 8, b"\x00" * 8],
+                             ids=["http", "huge-length", "zero-length"])
+    def test_non_dask_service_refused_without_allocating(self, reply: bytes) -> None:
+        from lyapforce.campaign import DaskSession
+
+        with _server(reply) as port:
+            with pytest.raises(SimulationError, match="does not speak the Dask protocol"):
+                DaskSession(f"tcp://127.0.0.1:{port}", 0, connect_timeout=2.0).__enter__()
+
+    def test_closed_port(self) -> None:
+        from lyapforce.campaign import DaskSession
+
+        with _server(None) as port:
+            pass  # closed again: nothing listens there now
+        with pytest.raises(SimulationError, match="cannot reach"):
+            DaskSession(f"tcp://127.0.0.1:{port}", 0, connect_timeout=1.0).__enter__()
+
+
+# ------------------------------------------------------------------ 7: work caps
+class TestCaps:
+    def test_tiny_sample_period_refused_before_any_work(self) -> None:
+        from lyapforce.simulate import simulate
+
+        t0 = time.perf_counter()
+        with pytest.raises(WorkLimitError, match="--force") as info:
+            simulate(default_problem(), Gains(2000.0, 200.0, 1.0, 5.0), sample_period=1e-9)
+        assert time.perf_counter() - t0 < 2.0
+        assert "5e+09 integration steps" in str(info.value)
+
+    def test_long_duration_refused(self) -> None:
+        with pytest.raises(WorkLimitError, match="days|years"):
+            check_simulation(1e9, 1e-3)
+
+    def test_caps_are_limits_on_both_sides(self) -> None:
+        assert check_simulation(1000.0, 1e-3).steps == 1_000_000  # at the cap: allowed
+        with pytest.raises(WorkLimitError):
+            check_simulation(1000.001, 1e-3)
+        check_campaign(MAX_CAMPAIGN_RUNS, 10)
+        with pytest.raises(WorkLimitError, match="--runs"):
+            check_campaign(MAX_CAMPAIGN_RUNS + 1, 10)
+        with pytest.raises(WorkLimitError):
+            check_campaign(10**23, 5000)
+        with pytest.raises(WorkLimitError):
+            check_samples(10**7)
+
+    def test_override_is_scoped(self) -> None:
+        with allow_large_work():
+            assert check_simulation(1e9, 1e-3).steps == 10**12
+        with pytest.raises(WorkLimitError):
+            check_simulation(1e9, 1e-3)
+
+    def test_force_flag_lifts_the_cap(self) -> None:
+        refused = runner.invoke(app, ["bounds", "--samples", "2000000", "--robot", "nosuch"])
+        assert refused.exit_code == 2 and "--samples" in refused.stderr
+        forced = runner.invoke(app, ["--force", "bounds", "--samples", "2000000", "--robot", "nosuch"])
+        assert forced.exit_code == 2 and "--robot" in forced.stderr  # past the cap, to the next check
+        again = runner.invoke(app, ["bounds", "--samples", "2000000", "--robot", "nosuch"])
+        assert "--samples" in again.stderr  # not left lifted for the next command
+
+    def test_campaign_refuses_runaway_runs(self) -> None:
+        from lyapforce.campaign import run_campaign
+
+        with pytest.raises(WorkLimitError, match="runs"):
+            run_campaign(default_problem(), Gains(2000.0, 200.0, 1.0, 5.0), runs=10**23, workers=0)
+
+
+# ------------------------------------------------------------------ 8: atomic outputs
+class TestAtomicOutput:
+    def test_failure_of_either_file_keeps_the_old_pair(self, tmp_path: Path) -> None:
+        html, pdf = tmp_path / "report.html", tmp_path / "report.pdf"
+        html.write_text("old html")
+        pdf.write_bytes(b"old pdf")
+
+        def full_disk(p: Path) -> None:
+            p.write_bytes(b"partial")
+            raise OSError(28, "No space left on device")
+
+        with pytest.raises(OutputError, match=r"report\.pdf.*No space left"):
+            atomic_write_many({html: "new html", pdf: full_disk})
+        assert html.read_text() == "old html" and pdf.read_bytes() == b"old pdf"
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["report.html", "report.pdf"]  # no temp left
+        atomic_write_many({html: "new html", pdf: b"new pdf"})
+        assert html.read_text() == "new html" and pdf.read_bytes() == b"new pdf"
+
+    def test_file_size_limit_keeps_the_old_file(self, tmp_path: Path) -> None:
+        target = tmp_path / "report.html"
+        target.write_text("old and good")
+        code = (
+            "import resource, sys\n"
+            "from lyapforce._io import atomic_write, OutputError\n"
+            "resource.setrlimit(resource.RLIMIT_FSIZE, (1000, 1000))\n"
+            "try:\n"
+            f"    atomic_write({str(target)!r}, 'x' * 100000)\n"
+            "except OutputError as e:\n"
+            "    print(e); sys.exit(3)\n"
+        )
+        env = dict(os.environ, PYTHONPATH=str(ROOT))
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=60)
+        assert r.returncode == 3, r.stderr
+        assert str(target) in r.stdout and "too large" in r.stdout.lower()
+        assert target.read_text() == "old and good"
+        assert [p.name for p in tmp_path.iterdir()] == ["report.html"]
+
+    def test_devices_are_not_replaced(self) -> None:
+        with pytest.raises(OutputError, match="not a regular file"):
+            atomic_write("/dev/full", b"x")
+        with pytest.raises(OutputError, match="not a regular file"):
+            check_writable("/dev/full")
+        assert Path("/dev/full").is_char_device()
+
+    def test_report_cli_checks_pdf_before_work(self, tmp_path: Path) -> None:
+        html = tmp_path / "r.html"
+        html.write_text("old")
+        t0 = time.perf_counter()
+        r = runner.invoke(app, ["report", "--html", str(html), "--pdf", "/dev/full"])
+        assert r.exit_code == 2
+        assert "/dev/full" in r.stderr and time.perf_counter() - t0 < 10
+        assert html.read_text() == "old"
+
+    def test_tune_report_into_a_file_or_missing_folder_fails_first(self, tmp_path: Path) -> None:
+        f = tmp_path / "file"
+        f.write_text("x")
+        for target in (f, tmp_path / "no" / "such" / "dir"):
+            t0 = time.perf_counter()
+            r = runner.invoke(app, ["tune", "--report", str(target)])
+            assert r.exit_code == 2, r.output
+            assert r.stderr.startswith("error: --report:") and time.perf_counter() - t0 < 10
+
+    @pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
+    def test_tune_report_into_a_read_only_folder_fails_first(self, tmp_path: Path) -> None:
+        ro = tmp_path / "ro"
+        ro.mkdir()
+        ro.chmod(0o500)
+        try:
+            r = runner.invoke(app, ["tune", "--report", str(ro)])
+            assert r.exit_code == 2 and "not writable" in r.stderr
+        finally:
+            ro.chmod(0o700)
+
+    def test_new_file_has_ordinary_permissions(self, tmp_path: Path) -> None:
+        p = atomic_write(tmp_path / "a.svg", "<svg/>")
+        umask = os.umask(0)
+        os.umask(umask)
+        assert p.stat().st_mode & 0o777 == 0o666 & ~umask
+
+    def test_io_error_names_the_path(self, tmp_path: Path) -> None:
+        def body() -> None:
+            atomic_write_many({tmp_path / "x.html": lambda p: (_ for _ in ()).throw(OSError(27, "File too large"))})
+
+        r = runner.invoke(_app_with(body), ["run"])
+        assert r.exit_code == 2
+        assert str(tmp_path / "x.html") in r.stderr and "File too large" in r.stderr
+
+
+# ------------------------------------------------------------------ 9: broken pipe
+class TestBrokenPipe:
+    def test_closed_stdout_is_silent(self) -> None:
+        env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
+        p = subprocess.Popen([sys.executable, "-m", "lyapforce", "validate", "--schema"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, cwd=ROOT)
+        p.stdout.close()  # the reader went away before the first byte, like `| head -0`
+        err = p.stderr.read().decode()
+        assert p.wait(timeout=60) == BROKEN_PIPE
+        assert err == ""
+
+    def test_head_1(self) -> None:
+        r = subprocess.run(f"{sys.executable} -m lyapforce validate --schema | head -1", shell=True,
+                           capture_output=True, text=True, timeout=60,
+                           env=dict(os.environ, PYTHONPATH=str(ROOT)), cwd=ROOT)
+        assert r.stdout == "{\n"
+        assert r.stderr == ""
+
+
+# ------------------------------------------------------------------ the shipped schema
+class TestSchema:
+    def test_shipped_schema_is_the_generated_one(self) -> None:
+        shipped = json.loads(problem_schema_path().read_text(encoding="utf-8"))
+        assert shipped == problem_json_schema(), (
+            "regenerate lyapforce/data/problem.schema.json from lyapforce.spec.problem_json_schema()"
+        )
+
+    def test_schema_accepts_the_examples_and_refuses_what_the_loader_refuses(self, tmp_path: Path) -> None:
+        jsonschema = pytest.importorskip("jsonschema")
+        import tomllib
+
+        schema = problem_json_schema()
+        for path in sorted((ROOT / "examples").glob("*.toml")):
+            jsonschema.validate(tomllib.loads(path.read_text(encoding="utf-8")), schema)
+        for case in ("bool-number", "quoted-number", "frame-numbers", "lock-is-a-number", "bounds-without-phi",
+                     "partial-gains", "unknown-key", "huge-value", "normal-short"):
+            doc = tomllib.loads(BAD_FILES[case][0])
+            with pytest.raises(jsonschema.ValidationError):
+                jsonschema.validate(doc, schema)
+
+    def test_number_range_matches_the_loader(self) -> None:
+        num = problem_json_schema()["properties"]["gains"]["properties"]["kp"]
+        assert num["maximum"] == MAGNITUDE_MAX
