@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import itertools
 import math
 import signal
 import threading
@@ -588,7 +589,7 @@ def _run_dask(
             return client.submit(_run_sample_task, allowed, pf, gf, s,
                                  key=f"lyapforce-run-{s.index}-{id(samples)}", **kwargs)
 
-        first = [submit(s) for s, _ in zip(pending, range(window), strict=False)]
+        first = [submit(s) for s in itertools.islice(pending, window)]
         session.futures = first
         queue = as_completed(first)
         for fut in queue:

@@ -133,7 +133,9 @@ def test_bad_campaign_settings(kwargs, field):
 def test_bad_scheduler_is_a_clean_error(address):
     from lyapforce.errors import SimulationError
 
-    with pytest.raises(SimulationError, match="scheduler"):
+    # A malformed address is refused before connecting, as a usage error (issue 12).
+    expected = SpecError if address == "no-port" else SimulationError
+    with pytest.raises(expected, match="scheduler"):
         run_campaign(default_problem(), GAINS, runs=1, scheduler=address, show_progress=False,
                      connect_timeout=1.0)
 
