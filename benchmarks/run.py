@@ -5,7 +5,8 @@ Usage::
     python benchmarks/run.py            # all benchmark modules
     python benchmarks/run.py symbolic   # only benchmarks/bench_symbolic.py
 
-Each ``benchmarks/bench_<name>.py`` defines ``rows() -> list[Row]``. A row states what
+Each ``benchmarks/bench_<name>.py`` defines ``rows() -> list[Row]`` and is picked up by
+its name (e.g. ``bench_fuzz.py``: the CLI fuzz run, cases per second and outcome counts). A row states what
 was measured, the value, the target, and where a peer ran in the same process, the
 ratio ours/peer (or peer/ours, as its note says).
 """
