@@ -32,7 +32,13 @@ import numpy as np
 from . import tolerances as tol
 from ._progress import progress_bar
 from .errors import LyapforceError, SimulationError, SpecError
-from .limits import allow_large_work, check_campaign, check_simulation, large_work_allowed
+from .limits import (
+    WorkEstimate,
+    allow_large_work,
+    check_campaign,
+    check_planned_simulation,
+    large_work_allowed,
+)
 from .simulate import (
     CONTROLLERS,
     DEFAULT_CONTINUOUS_STEP,
@@ -54,6 +60,7 @@ __all__ = [
     "summarize",
     "run_campaign",
     "DaskSession",
+    "campaign_size",
     "scheduler_address",
 ]
 
@@ -448,6 +455,38 @@ def summarize(runs: Sequence[CampaignRun]) -> CampaignSummary:
 
 
 # --------------------------------------------------------------------------- campaign
+def campaign_size(
+    problem: Problem, runs: int, *, duration: float | None = None, sample_period: float | None = None
+) -> WorkEstimate:
+    """Estimate a campaign's work and refuse it above the caps of :mod:`lyapforce.limits`.
+
+    Call it before choosing gains, so that a mistyped ``--runs`` fails at once.
+
+    Parameters
+    ----------
+    problem : Problem
+        The nominal problem (its simulation settings are the defaults).
+    runs : int
+        Number of runs.
+    duration, sample_period : float, optional
+        Overrides of the problem's settings, s.
+
+    Returns
+    -------
+    WorkEstimate
+
+    Raises
+    ------
+    WorkLimitError
+        Above a cap (unless :func:`lyapforce.limits.allow_large_work` is active).
+    """
+    sim = problem.simulation
+    T = sim.sample_period if sample_period is None else float(sample_period)
+    d = sim.duration if duration is None else float(duration)
+    per_run = check_planned_simulation(d, T, continuous_step=DEFAULT_CONTINUOUS_STEP)
+    return check_campaign(int(runs), per_run.steps)
+
+
 def run_campaign(
     problem: Problem,
     gains: Gains,
@@ -526,9 +565,7 @@ def run_campaign(
         duration=problem.simulation.duration if duration is None else duration,
         sample_period=problem.simulation.sample_period if sample_period is None else sample_period,
     )
-    step = sim_spec.sample_period or DEFAULT_CONTINUOUS_STEP
-    per_run = check_simulation(sim_spec.duration, step)
-    check_campaign(int(runs), per_run.steps)
+    campaign_size(problem, runs, duration=sim_spec.duration, sample_period=sim_spec.sample_period)
     samples = sample_campaign(problem, runs, uncertainty=uncertainty, seed=seed)
     kwargs = dict(rho=rho, scenario=scenario, controller=controller, duration=duration,
                   sample_period=sample_period)

@@ -31,6 +31,7 @@ __all__ = [
     "allow_large_work",
     "large_work_allowed",
     "check_simulation",
+    "check_planned_simulation",
     "check_campaign",
     "check_samples",
     "MAX_BOUND_SAMPLES",
@@ -117,6 +118,8 @@ def large_work_allowed() -> bool:
 
 
 def _steps(duration: float, step: float) -> int:
+    if not (math.isfinite(duration) and math.isfinite(step) and duration > 0 and step > 0):
+        return 0  # not a size: the settings' own validation names what is wrong
     n = duration / step
     return int(n) if math.isfinite(n) and n < 1e300 else 10**300
 
@@ -152,6 +155,29 @@ def check_simulation(duration: float, step: float, *, field: str = "simulation")
             f"or {OVERRIDE_HINT}.",
         )
     return est
+
+
+def check_planned_simulation(duration: float, sample_period: float, *, continuous_step: float,
+                             substeps: int = 1) -> WorkEstimate:
+    """:func:`check_simulation` for a run given as its settings (sample period 0: continuous).
+
+    Parameters
+    ----------
+    duration : float
+        Simulated time, s.
+    sample_period : float
+        Controller period T, s; 0 for a continuous-time run.
+    continuous_step : float
+        Integration step of a continuous-time run, s.
+    substeps : int
+        Plant steps per control sample.
+
+    Returns
+    -------
+    WorkEstimate
+    """
+    step = sample_period / max(int(substeps), 1) if sample_period > 0 else continuous_step
+    return check_simulation(duration, step)
 
 
 def check_campaign(runs: int, steps_per_run: int, *, field: str = "--runs") -> WorkEstimate:

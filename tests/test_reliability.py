@@ -458,6 +458,17 @@ class TestCaps:
         again = runner.invoke(app, ["bounds", "--samples", "2000000", "--robot", "nosuch"])
         assert "--samples" in again.stderr  # not left lifted for the next command
 
+    @pytest.mark.parametrize("args", [["simulate", "--sample-period", "1e-9"], ["simulate", "--duration", "1e9"],
+                                      ["campaign", "--runs", str(10**23)],
+                                      ["campaign", "--runs", "1000", "--duration", "1e5"]],
+                             ids=["period", "duration", "runs", "runs-x-steps"])
+    def test_cli_refuses_before_choosing_gains(self, args: list[str]) -> None:
+        t0 = time.perf_counter()
+        r = runner.invoke(app, args)  # no gains given: tuning would come next
+        assert r.exit_code == 2, r.output
+        assert "--force" in r.stderr and "steps" in r.stderr
+        assert time.perf_counter() - t0 < 10.0
+
     def test_campaign_refuses_runaway_runs(self) -> None:
         from lyapforce.campaign import run_campaign
 
@@ -555,6 +566,14 @@ class TestAtomicOutput:
 
 # ------------------------------------------------------------------ 9: broken pipe
 class TestBrokenPipe:
+    def test_full_disk_on_stdout_is_named(self) -> None:
+        with open("/dev/full", "w") as full:
+            env = dict(os.environ, PYTHONPATH=str(ROOT))
+            r = subprocess.run([sys.executable, "-m", "lyapforce", "validate", "--schema"], stdout=full,
+                               stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT, timeout=60)
+        assert r.returncode == 2
+        assert r.stderr == "error: cannot write to standard output: No space left on device.\n"
+
     def test_closed_stdout_is_silent(self) -> None:
         env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
         p = subprocess.Popen([sys.executable, "-m", "lyapforce", "validate", "--schema"],

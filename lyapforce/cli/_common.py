@@ -14,6 +14,7 @@ from typing import Any, TypeVar
 import numpy as np
 import typer
 
+from .._io import OutputError
 from ..errors import LyapforceError, SolverInaccurateWarning
 from ..spec import Problem, default_problem, load_problem, to_dict
 
@@ -98,7 +99,7 @@ def guarded(fn: F) -> F:
                     for category in _IGNORED:
                         warnings.simplefilter("ignore", category)
                     out = fn(*args, **kwargs)
-                    sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
+                    _flush_stdout()  # a closed pipe or a full disk shows here, not at exit
                     return out
             finally:
                 _print_warnings(caught)
@@ -121,10 +122,24 @@ def guarded(fn: F) -> F:
     return wrapper  # type: ignore[return-value]
 
 
+def _flush_stdout() -> None:
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        raise
+    except OSError as exc:  # stdout redirected to a full disk: say so, it has no file name
+        raise OutputError(f"cannot write to standard output: {exc.strerror or exc}.") from None
+
+
 def emit_json(obj: Any) -> None:
     """Write ``obj`` (a dataclass, dict or list) as indented JSON on stdout."""
-    sys.stdout.write(json.dumps(to_dict(obj), indent=2, allow_nan=False))
-    sys.stdout.write("\n")
+    text = json.dumps(to_dict(obj), indent=2, allow_nan=False) + "\n"
+    try:
+        sys.stdout.write(text)
+    except BrokenPipeError:
+        raise
+    except OSError as exc:
+        raise OutputError(f"cannot write to standard output: {exc.strerror or exc}.") from None
 
 
 def load_problem_arg(path: Path | None) -> Problem:
@@ -167,7 +182,7 @@ def output_path(path: Path | None, field: str, suffixes: tuple[str, ...]) -> Pat
         raise SpecError(field, f"folder {str(parent)!r} is not writable; choose another path.")
     if path.is_dir():
         raise SpecError(field, f"{str(path)!r} is a folder; give a file name.")
-    from .._io import OutputError, check_writable
+    from .._io import check_writable
 
     try:
         check_writable(path)

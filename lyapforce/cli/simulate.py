@@ -157,6 +157,14 @@ def register(app: typer.Typer) -> None:
         prob, sim_note = simulation_problem(prob)
         if sim_note and not quiet:
             typer.echo(f"note: {sim_note}", err=True)
+        from ..limits import check_planned_simulation
+        from ..simulate import DEFAULT_CONTINUOUS_STEP
+
+        check_planned_simulation(  # refuse runaway work before tuning
+            prob.simulation.duration if duration is None else duration,
+            prob.simulation.sample_period if sample_period is None else sample_period,
+            continuous_step=DEFAULT_CONTINUOUS_STEP,
+        )
         choice = resolve_gains(prob, {"kp": kp, "kd": kd, "kf": kf, "ki": ki},
                                show_progress=False if quiet else None)
         sensor = SensorModel(noise_std=noise, filter_time_constant=sensor_filter, seed=seed)
