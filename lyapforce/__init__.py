@@ -27,6 +27,7 @@ from .errors import (  # noqa: E402 - cheap, always loaded
     SolverError,
     SolverInaccurateWarning,
     SpecError,
+    WorkLimitError,
 )
 from .spec import (  # noqa: E402
     DesignSpec,
@@ -70,6 +71,7 @@ __all__ = [
     # errors
     "LyapforceError",
     "SpecError",
+    "WorkLimitError",
     "RobotModelError",
     "SingularWorkspaceError",
     "SolverError",
