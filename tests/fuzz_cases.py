@@ -80,9 +80,44 @@ def _limits() -> st.SearchStrategy[dict[str, Any]]:
     return st.fixed_dictionaries({}, optional={k: st.one_of(r, HOSTILE) for k in ("kp", "kd", "kf", "ki", "kz")})
 
 
+_EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _valid_documents() -> list[dict[str, Any]]:
+    import tomllib
+
+    return [tomllib.loads(p.read_text(encoding="utf-8")) for p in sorted(_EXAMPLES.glob("*.toml"))]
+
+
 @st.composite
-def problem_documents(draw: Any) -> dict[str, Any]:
-    """A problem document (a dict), mostly near the spec, with hostile values mixed in."""
+def mutated_documents(draw: Any) -> dict[str, Any]:
+    """A valid example with zero to two changes: a value replaced, a key dropped or added."""
+    import copy
+
+    doc = copy.deepcopy(draw(st.sampled_from(_valid_documents())))
+    tables = problem_fields()
+    for _ in range(draw(st.integers(0, 2))):
+        table = draw(st.sampled_from(sorted(k for k in tables if k and k != "limits")))
+        infos = tables[table]
+        if not infos:
+            continue
+        info = draw(st.sampled_from(infos))
+        target = doc.setdefault(table, {})
+        if not isinstance(target, dict):
+            continue
+        action = draw(st.integers(0, 3))
+        if action == 0:
+            target.pop(info.name, None)
+        elif action == 1:
+            target["typo_" + info.name] = draw(HOSTILE)
+        else:
+            target[info.name] = draw(st.one_of(_plausible(info.kind), HOSTILE))
+    return doc
+
+
+@st.composite
+def free_documents(draw: Any) -> dict[str, Any]:
+    """A problem document (a dict) built freely near the spec, with hostile values mixed in."""
     tables = problem_fields()
     doc: dict[str, Any] = {}
     if draw(st.booleans()):
@@ -146,8 +181,8 @@ def to_toml(doc: dict[str, Any]) -> str:
 
 @st.composite
 def problem_files(draw: Any) -> bytes:
-    """Bytes of a problem file: TOML of :func:`problem_documents`, sometimes damaged."""
-    text = to_toml(draw(problem_documents())).encode("utf-8")
+    """Bytes of a problem file: TOML of a mutated example or a free document, sometimes damaged."""
+    text = to_toml(draw(st.one_of(mutated_documents(), mutated_documents(), free_documents()))).encode("utf-8")
     damage = draw(st.integers(0, 9))
     if damage == 0:  # raw bytes spliced in (often not UTF-8, often not TOML)
         at = draw(st.integers(0, len(text)))
@@ -175,7 +210,7 @@ def _opt(flag: str, value: st.SearchStrategy[str]) -> st.SearchStrategy[list[str
 
 
 def _maybe(v: st.SearchStrategy[str]) -> st.SearchStrategy[str]:
-    return st.one_of(v, v, _FLAG_TEXT)  # mostly plausible, sometimes hostile
+    return st.one_of(v, v, v, _FLAG_TEXT)  # mostly plausible, sometimes hostile
 
 
 @st.composite
@@ -183,7 +218,7 @@ def check_args(draw: Any) -> list[str]:
     """``lyapforce check`` with plausible or hostile numbers for every flag."""
     args = ["check"]
     for flag in ("--kp", "--kd", "--kf", "--ki", "--lambda-max", "--phi"):
-        if draw(st.integers(0, 19)):  # a required flag is rarely left out
+        if draw(st.integers(0, 39)):  # a required flag is rarely left out
             args += [flag, draw(_maybe(_POS))]
     for flag in ("--lambda-min", "--rho", "--k-min", "--k-max"):
         args += draw(_opt(flag, _maybe(_POS)))
