@@ -566,6 +566,8 @@ def run_campaign(
         sample_period=problem.simulation.sample_period if sample_period is None else sample_period,
     )
     campaign_size(problem, runs, duration=sim_spec.duration, sample_period=sim_spec.sample_period)
+    if scheduler is not None:
+        scheduler_address(scheduler)  # refused before any sampling or connecting
     samples = sample_campaign(problem, runs, uncertainty=uncertainty, seed=seed)
     kwargs = dict(rho=rho, scenario=scenario, controller=controller, duration=duration,
                   sample_period=sample_period)

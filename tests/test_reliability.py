@@ -385,6 +385,12 @@ class TestScheduler:
         with pytest.raises(SpecError, match="--scheduler"):
             scheduler_address(address)
 
+    def test_cli_refuses_a_tls_address_before_choosing_gains(self) -> None:
+        t0 = time.perf_counter()
+        r = runner.invoke(app, ["campaign", "--scheduler", "tls://127.0.0.1:8786"])
+        assert r.exit_code == 2 and r.stderr.startswith("error: --scheduler: the tls:// protocol")
+        assert time.perf_counter() - t0 < 10.0
+
     def test_plain_host_port_is_tcp(self) -> None:
         from lyapforce.campaign import scheduler_address
 

@@ -98,9 +98,11 @@ def register(app: typer.Typer) -> None:
         prob, sim_note = simulation_problem(prob)
         if sim_note and not quiet:
             typer.echo(f"note: {sim_note}", err=True)
-        from ..campaign import campaign_size
+        from ..campaign import campaign_size, scheduler_address
 
         campaign_size(prob, runs, duration=duration)  # refuse runaway work before tuning
+        if scheduler is not None:
+            scheduler_address(scheduler)  # and a malformed --scheduler
         show = False if quiet else None
         choice = resolve_gains(prob, {"kp": kp, "kd": kd, "kf": kf, "ki": ki}, show_progress=show)
         res = run_campaign(
