@@ -3,7 +3,8 @@
 Every case must end cleanly: no traceback, exit code 0, 1 or 2, one message naming a field,
 option or path on exit 2, no NaN or infinity in JSON output (:func:`fuzz_cases.run_case`).
 The default suite runs a bounded number of cases; ``pytest -m fuzz tests/test_fuzz.py``
-runs the deep version (2 x 600 cases) and prints the outcome counts.
+runs the deep version (2 x 600 cases) and prints the outcome counts (pyproject's addopts
+deselect it otherwise).
 """
 
 from __future__ import annotations
