@@ -63,9 +63,11 @@ Vec3 = tuple[float, float, float]
 
 # --------------------------------------------------------------------------- helpers
 #: Largest magnitude any number in a specification may have. Physical inputs of this
-#: controller (gains, kg, N/m, m, s) are many orders below it, and products of a few of
-#: them (the conditions square gains and bounds) stay far from float overflow.
-MAGNITUDE_MAX = 1.0e12
+#: controller (gains, kg, N/m, m, s) are many orders below it, even in other time units
+#: (k_P in N/m per ms² is 1e6 times larger), and products of a few of them (the conditions
+#: square gains and bounds) stay far from float overflow: ``check`` at every corner of
+#: [1e-300, 1e15] raises no warning.
+MAGNITUDE_MAX = 1.0e15
 
 
 def _is_number(value: Any) -> bool:

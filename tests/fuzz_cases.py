@@ -35,7 +35,7 @@ _NUMERIC_TEXT = st.from_regex(r"\A-?[0-9]{1,4}(\.[0-9]{1,3})?(e-?[0-9]{1,3})?\Z"
 _FLOATS = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
     st.floats(min_value=-1e4, max_value=1e4),
-    st.sampled_from([0.0, -0.0, 1e-300, 1e300, 1e308, -1e308, 5e-324, 1e12, 1.0000001e12, math.nan,
+    st.sampled_from([0.0, -0.0, 1e-300, 1e300, 1e308, -1e308, 5e-324, 1e15, 1.0000001e15, math.nan,
                      math.inf, -math.inf]),
 )
 _INTS = st.one_of(st.integers(-10, 10**6), st.integers(min_value=-(10**400), max_value=10**400))
