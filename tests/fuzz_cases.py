@@ -286,6 +286,8 @@ def _no_nan(text: str) -> Any:
 
 
 _FIELD = re.compile(r"^error: ([A-Za-z_][\w.\[\]-]*|--[\w-]+)( [^:]*)?:")
+# Or, inside the message: an option (--workspace) or a problem-file table (workspace, robot).
+_NAMES_A_FIELD = re.compile(r"--[a-z][\w-]*|\b(" + "|".join(k for k in problem_fields() if k) + r")\b")
 
 
 def run_case(args: list[str], *, file_bytes: bytes | None = None, tmp: Path | None = None) -> str:
@@ -326,7 +328,8 @@ def run_case(args: list[str], *, file_bytes: bytes | None = None, tmp: Path | No
     if ours:  # lyapforce's own error: exactly one line, naming a field, option or path
         assert len(ours) == 1, f"{args}: {err}"
         line = ours[0]
-        named = bool(_FIELD.match(line)) or (path is not None and str(path) in line)
+        named = (bool(_FIELD.match(line)) or bool(_NAMES_A_FIELD.search(line))
+                 or (path is not None and str(path) in line))
         assert named or r.exit_code == 1, f"{args}: names no field or path: {line}"
         return "input error" if r.exit_code == 2 else "failure"
     # A parse error from typer: it names the option or argument concerned.
