@@ -38,6 +38,7 @@ after each change of this file); later processes load the machine code (about 0.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -890,6 +891,53 @@ def run_continuous(
                       np.array(x_inf, dtype=float), float(h), int(steps), integrator == "rk4",
                       law, g, inv_md, float(r2), float(v2max))
     return _record(out, float(h))
+
+
+#: Integration samples above which compiling the kernels pays for itself. A cold compile costs
+#: about 40 s of CPU once per installation (numba then caches it on disk); the Python loop runs
+#: about 15 000 samples/s on a UR5, so compiling first pays off beyond about 6e5 samples.
+COMPILE_WORTH_SAMPLES = 600_000
+
+
+def is_ready() -> bool:
+    """True when the kernels are compiled in this process or found in numba's disk cache.
+
+    ``engine="auto"`` uses the compiled core only then, so that a short first run does not
+    pay the one-off compile; :func:`prepare` compiles when the work repays it.
+    """
+    if not HAVE_NUMBA:  # pragma: no cover - numba is a core dependency
+        return False
+    for kernel in (_digital, _continuous):
+        if kernel.signatures:
+            continue
+        try:  # numba's on-disk cache index of this kernel (written by the first compile)
+            index = kernel._cache._cache_file._index_path
+        except AttributeError:  # pragma: no cover - another numba layout: compile when asked
+            return False
+        if not os.path.exists(index):
+            return False
+    return True
+
+
+def prepare(samples: int) -> bool:
+    """Load the kernels, compiling them first when ``samples`` of work repay the compile.
+
+    Parameters
+    ----------
+    samples : int
+        Integration samples the caller is about to run (all runs together).
+
+    Returns
+    -------
+    bool
+        Whether the compiled core is ready (and ``engine="auto"`` will use it).
+    """
+    if not HAVE_NUMBA:  # pragma: no cover - numba is a core dependency
+        return False
+    if is_ready() or int(samples) >= COMPILE_WORTH_SAMPLES:
+        warm_up()
+        return True
+    return False
 
 
 def warm_up() -> float:

@@ -18,6 +18,7 @@ __all__ = [
     "CertificateError",
     "SimulationError",
     "SolverInaccurateWarning",
+    "WorkLimitError",
 ]
 
 
@@ -90,3 +91,8 @@ class SimulationError(LyapforceError, RuntimeError):
 
 class SolverInaccurateWarning(UserWarning):
     """A solver returned an ``*_inaccurate`` status; results are re-checked but flagged."""
+
+
+class WorkLimitError(SpecError):
+    """Requested work (steps, runs, memory) exceeds a stated cap; the message gives the
+    estimate and the flag that overrides the cap (:mod:`lyapforce.limits`)."""

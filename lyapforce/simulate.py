@@ -47,6 +47,7 @@ import numpy as np
 from . import tolerances as tol
 from .closedloop import equilibrium, equilibrium_integral, lyapunov_values
 from .errors import LyapforceError, SimulationError, SpecError
+from .limits import check_simulation
 from .robots import Robot
 from .spec import Gains, Problem, RobotSpec, to_dict
 from .workflow import Design, ProblemBounds, design
@@ -77,7 +78,7 @@ SCENARIOS = ("contact", "unplanned", "setpoint")
 #: Fixed-step integrators of the plant.
 INTEGRATORS = ("rk4", "semi-implicit")
 #: Simulation engines: the compiled core (:mod:`lyapforce._fastsim`) when it covers the
-#: robot ("auto"), always it ("compiled"), or the Python loop around the robot's methods.
+#: robot and its kernels are compiled ("auto"), always it ("compiled"), or the Python loop.
 ENGINES = ("auto", "compiled", "python")
 
 #: Integration step of continuous-time runs (``sample_period = 0``) when none is given, s.
@@ -559,7 +560,9 @@ def simulate(
         ``"compiled"``: the numba loop of :mod:`lyapforce._fastsim` (Pinocchio arms with
         revolute/prismatic joints and the point model; the same trajectories as the Python
         loop to rounding); ``"python"``: the reference loop around the robot's methods;
-        ``"auto"``: compiled when it covers the robot. ``summary.engine`` says which ran.
+        ``"auto"``: compiled when it covers the robot and its kernels are compiled already
+        (in this process or numba's disk cache; :func:`lyapforce._fastsim.prepare` compiles
+        them when the work repays the one-off compile). ``summary.engine`` says which ran.
 
     Returns
     -------
@@ -603,6 +606,7 @@ def simulate(
         h = DEFAULT_CONTINUOUS_STEP if step is None else float(step)
         if not (math.isfinite(h) and 0 < h <= duration):
             raise SpecError("step", f"must be in (0, duration] s, got {step!r}.")
+    check_simulation(duration, h)  # refuse runaway work (--sample-period 1e-9) before it starts
 
     robot = _robot_for(problem) if robot is None else robot
     env = problem.environment
@@ -874,14 +878,18 @@ def _run_continuous(
 
 
 def _engine_for(engine: str, robot: Robot) -> str:
-    """The engine a run uses: ``engine``, or for "auto" the compiled core when it covers ``robot``."""
+    """The engine a run uses: ``engine``, or for "auto" the compiled core when it covers
+    ``robot`` and its kernels are already compiled (in this process or numba's disk cache):
+    a short first run does not pay the one-off compile (see :func:`lyapforce._fastsim.prepare`)."""
     if engine == "python":
         return engine
-    from ._fastsim import unsupported_reason
+    from ._fastsim import is_ready, unsupported_reason
 
     reason = unsupported_reason(robot)
-    if reason is None:
+    if reason is None and (engine == "compiled" or is_ready()):
         return "compiled"
+    if reason is None:
+        return "python"
     if engine == "compiled":
         raise SpecError("engine", f"{reason}; use engine = 'python' (or 'auto').")
     return "python"

@@ -186,7 +186,8 @@ def test_default_ur5_run_matches_the_python_loop(ur5_setup) -> None:
     assert problem.environment.stiffness == 1e4
     kw = {"duration": 5.0, "sample_period": 1e-3, "integrator": "rk4", "rho": None}
     py = simulate(problem, GAINS, robot=robot, engine="python", **kw)
-    fast = simulate(problem, GAINS, robot=robot, **kw)  # "auto" picks the compiled core
+    _fastsim.warm_up()
+    fast = simulate(problem, GAINS, robot=robot, **kw)  # "auto" picks the compiled core once compiled
     assert _compare(py, fast) <= TRAJ_RTOL
     assert fast.metrics.converged
 
@@ -272,3 +273,12 @@ def test_unsupported_joint_is_named() -> None:
     robot = PinocchioRobot(model, "b3", name="helical")
     reason = _fastsim.unsupported_reason(robot)
     assert reason is not None and "'j2'" in reason and "JointModelHZ" in reason
+
+
+def test_prepare_compiles_only_when_the_work_repays_it() -> None:
+    # Once compiled in this process the kernels are ready whatever the work; below the
+    # threshold prepare() never compiles on its own, at it it always does.
+    _fastsim.warm_up()
+    assert _fastsim.is_ready()
+    assert _fastsim.prepare(0) is True
+    assert _fastsim.prepare(_fastsim.COMPILE_WORTH_SAMPLES) is True

@@ -143,7 +143,7 @@ def register(app: typer.Typer) -> None:
         sensor_filter: Annotated[
             float, typer.Option("--filter", help="Force-sensor first-order filter time constant, s.")
         ] = 0.0,
-        seed: Annotated[int, typer.Option("--seed", help="Seed of the sensor noise.")] = 0,
+        seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the sensor noise (>= 0).")] = 0,
         json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
         plot: Annotated[Path | None, typer.Option("--plot", help="Save the run's figure (.png or .svg).")] = None,
         quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars or messages.")] = False,
@@ -158,6 +158,14 @@ def register(app: typer.Typer) -> None:
         prob, sim_note = simulation_problem(prob)
         if sim_note and not quiet:
             typer.echo(f"note: {sim_note}", err=True)
+        from ..limits import check_planned_simulation
+        from ..simulate import DEFAULT_CONTINUOUS_STEP
+
+        check_planned_simulation(  # refuse runaway work before tuning
+            prob.simulation.duration if duration is None else duration,
+            prob.simulation.sample_period if sample_period is None else sample_period,
+            continuous_step=DEFAULT_CONTINUOUS_STEP,
+        )
         choice = resolve_gains(prob, {"kp": kp, "kd": kd, "kf": kf, "ki": ki},
                                show_progress=False if quiet else None)
         T = prob.simulation.sample_period
