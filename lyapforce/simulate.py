@@ -190,6 +190,12 @@ class SimulationMetrics:
     converged : bool
         Not diverged, ``|f_n - f_dn| <= FINAL_FORCE_RTOL * max(f_dn, 1 N)`` and
         ``||x - x_inf|| <= FINAL_POSITION_ATOL`` at the end of the run.
+    peak_force : float
+        Largest normal contact force ``max_t n^T f`` over the whole run, N (0 if never in
+        contact).
+    contact_loss_time : float
+        Time spent out of contact after the first contact, s (0 when contact, once made, is
+        never lost).
     """
 
     final_force_error: float
@@ -207,6 +213,8 @@ class SimulationMetrics:
     divergence_reason: str | None
     divergence_time: float | None
     converged: bool
+    peak_force: float = 0.0
+    contact_loss_time: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -1009,6 +1017,16 @@ def _run_continuous(
     return rec
 
 
+def _loss_time(t: Array, in_contact: Array) -> float:
+    """Time out of contact after the first contact, s (sample-and-hold over the time grid)."""
+    first = np.flatnonzero(in_contact)
+    if first.size == 0:
+        return 0.0
+    i0 = int(first[0])
+    dt = np.diff(t[i0:])
+    return float(np.sum(dt[~in_contact[i0:-1]]))
+
+
 def _operational_inertia(robot: RobotLike, q: Array, J: Array) -> Array:
     """B = J^{-T} B_Q J^{-1}, eq. (3a), for a stack of configurations."""
     M = np.stack([robot.mass_matrix(qi) for qi in q])
@@ -1092,6 +1110,8 @@ def _assemble(
         divergence_reason=rec.diverged,
         divergence_time=rec.t_diverged,
         converged=bool(converged),
+        peak_force=float(max(0.0, np.max(fn))),
+        contact_loss_time=_loss_time(t, in_contact),
     )
     env = problem.environment
     summary = SimulationSummary(

@@ -8,9 +8,30 @@ imports nothing from the package, so every layer may use it.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from enum import StrEnum
 
-__all__ = ["Described", "BoundsKind", "GainSource", "Verdict", "SamplePeriodStatus"]
+__all__ = [
+    "Described",
+    "BoundsKind",
+    "GainSource",
+    "Verdict",
+    "SamplePeriodStatus",
+    "Loop",
+    "InertiaSet",
+    "Parameters",
+    "TimeModel",
+    "Evidence",
+    "ScopeGroup",
+    "Scope",
+    "theorem_scope",
+    "LINEAR_EXACT_ISOTROPIC",
+    "LINEAR_SEARCH_ANY_SPD",
+    "POLYTOPIC_ISOTROPIC",
+    "POLYTOPIC_ALIGNED",
+    "SAMPLED_DATA_ISOTROPIC",
+    "SIMULATED",
+]
 
 
 class Described(StrEnum):
@@ -155,3 +176,213 @@ class SamplePeriodStatus(Described):
     def ok(self) -> bool:
         """Whether the gains may run at T (met, or no constraint asked for)."""
         return self is not SamplePeriodStatus.VIOLATED
+
+
+# --------------------------------------------------------------------------- scope of a verdict
+class Loop(Described):
+    """Which closed loop a result is about."""
+
+    NONLINEAR = ("nonlinear", "the nonlinear closed loop (26) of the arm in contact")
+    LINEARISED = (
+        "linearised",
+        "the loop (27) linearised at the equilibrium (12)–(13), constant B, no Coriolis term",
+    )
+
+
+class InertiaSet(Described):
+    """Which operational-space inertias B a result covers."""
+
+    BOUNDS = (
+        "bounds",
+        "every B(x) along the motion with λ_m I ⪯ B(x) ⪯ λ_M I (37) and its derivative bounded by "
+        "Φ (28) over ‖e‖ ≤ e_max",
+    )
+    ISOTROPIC = ("isotropic", "only B = βI, β in [λ_m, λ_M] (an isotropic arm)")
+    ALIGNED = (
+        "aligned",
+        "only B diagonal in the plane frame (p₁, p₂, n) of (7), eigenvalues in [λ_m, λ_M]",
+    )
+    ANY_SPD = ("any SPD", "any symmetric B with λ_m I ⪯ B ⪯ λ_M I, in any orientation")
+    ROBOT = ("robot", "the robot model's own B(x) along each simulated motion")
+
+
+class Parameters(Described):
+    """Whether B and k may change while the loop runs."""
+
+    FROZEN = (
+        "frozen",
+        "B and k constant in time (not valid for B, k that vary along the motion: periodic "
+        "switching between values it covers can destabilise the loop)",
+    )
+    VARYING = ("varying", "B = B(x) varies along the motion as the bounds allow; k constant")
+
+
+class TimeModel(Described):
+    """Continuous-time controller or a digital one."""
+
+    CONTINUOUS = ("continuous", "continuous-time controller")
+    SAMPLED = ("sampled", "digital controller: zero-order hold at period T")
+
+
+class Evidence(Described):
+    """How strong a result is."""
+
+    PROVEN = ("proven", "proved: a certificate re-checked numerically")
+    EXACT = ("exact", "exact: a closed-form test")
+    SEARCH = ("sampled search", "a search over samples of the set, not a proof")
+    SIMULATED = ("simulated", "observed in simulation of particular runs, not a proof")
+
+
+class ScopeGroup(Described):
+    """The three groups a report sorts its statements into."""
+
+    THEOREM = (
+        "theorem",
+        "The paper's theorem for the nonlinear loop under the stated bounds (conditions "
+        "(41)–(43), re-checked).",
+    )
+    LINEARISED = (
+        "linearised",
+        "Results for the linearised loop, each for the inertias and stiffnesses it names, with B "
+        "and k frozen in time: not a certificate for the robot's nonlinear motion.",
+    )
+    SIMULATION = ("simulation", "What the simulations showed (evidence, not proof).")
+
+
+@dataclass(frozen=True)
+class Scope:
+    """What a verdict covers: loop, inertias, time variation, controller timing, contact.
+
+    Parameters
+    ----------
+    loop : Loop
+        Nonlinear loop (26) or its linearisation (27).
+    inertia : InertiaSet
+        The set of B the result holds for.
+    parameters : Parameters
+        Whether B and k may vary in time.
+    time : TimeModel
+        Continuous or sampled-data controller.
+    evidence : Evidence
+        Proof, exact test, sampled search or simulation.
+    bounds : BoundsKind, optional
+        How the bounds the result rests on were obtained (theorem results).
+    contact : str
+        The contact assumption: ``"permanent"`` (the plane never releases the arm) or
+        ``"as simulated"``.
+    """
+
+    loop: Loop
+    inertia: InertiaSet
+    parameters: Parameters
+    time: TimeModel
+    evidence: Evidence
+    bounds: BoundsKind | None = None
+    contact: str = "permanent"
+
+    @property
+    def group(self) -> ScopeGroup:
+        """The report group of the result: theorem, linearised or simulation."""
+        if self.evidence is Evidence.SIMULATED:
+            return ScopeGroup.SIMULATION
+        return ScopeGroup.THEOREM if self.loop is Loop.NONLINEAR else ScopeGroup.LINEARISED
+
+    @property
+    def covers_robot(self) -> bool:
+        """Whether the result holds for the robot's inertia set as it moves (not a subset, not frozen).
+
+        Only a nonlinear-loop result under the bounds does; a linearised result over isotropic or
+        aligned B, or with B and k frozen, never does.
+        """
+        return (
+            self.loop is Loop.NONLINEAR
+            and self.inertia is InertiaSet.BOUNDS
+            and self.parameters is Parameters.VARYING
+            and self.evidence is not Evidence.SIMULATED
+        )
+
+    def short(self) -> str:
+        """A compact label, e.g. ``"linearised loop, isotropic B = βI, B and k frozen in time"``.
+
+        Returns
+        -------
+        str
+        """
+        inertia = {
+            InertiaSet.BOUNDS: "B(x) within the bounds",
+            InertiaSet.ISOTROPIC: "isotropic B = βI, β ∈ [λ_m, λ_M]",
+            InertiaSet.ALIGNED: "B aligned with n, eigenvalues in [λ_m, λ_M]",
+            InertiaSet.ANY_SPD: "any SPD B with λ_m ⪯ B ⪯ λ_M",
+            InertiaSet.ROBOT: "the robot model's B(x)",
+        }[self.inertia]
+        varying = "B and k frozen in time" if self.parameters is Parameters.FROZEN else "B varying"
+        timing = ", zero-order hold at T" if self.time is TimeModel.SAMPLED else ""
+        return f"{self.loop} loop, {inertia}, {varying}{timing} ({self.evidence})"
+
+    def describe(self) -> str:
+        """One sentence saying exactly what the result covers.
+
+        Returns
+        -------
+        str
+        """
+        parts = [f"{self.evidence.meaning}", f"for {self.loop.meaning}", self.inertia.meaning]
+        if self.evidence is not Evidence.SIMULATED:
+            parts.append("k in [k_min, k_max]")
+        parts.append(self.parameters.meaning)
+        parts.append(self.time.meaning)
+        parts.append(
+            "contact assumed permanent" if self.contact == "permanent" else f"contact {self.contact}"
+        )
+        if self.bounds is not None:
+            parts.append(
+                {
+                    BoundsKind.GIVEN: "for the bounds given",
+                    BoundsKind.SAMPLED: "for bounds that are a sampled estimate",
+                    BoundsKind.GUARANTEED: "for bounds proved over the workspace",
+                }[self.bounds]
+            )
+        return "; ".join(parts) + "."
+
+
+def theorem_scope(kind: BoundsKind) -> Scope:
+    """The scope of the paper's theorem (and of results derived from V (29)) for bounds of ``kind``.
+
+    Parameters
+    ----------
+    kind : BoundsKind
+        How λ_m, λ_M and Φ were obtained.
+
+    Returns
+    -------
+    Scope
+    """
+    return Scope(Loop.NONLINEAR, InertiaSet.BOUNDS, Parameters.VARYING, TimeModel.CONTINUOUS,
+                 Evidence.PROVEN, bounds=kind)
+
+
+#: The Routh–Hurwitz region of the linearised loop (:func:`lyapforce.linear.region_comparison`).
+LINEAR_EXACT_ISOTROPIC = Scope(
+    Loop.LINEARISED, InertiaSet.ISOTROPIC, Parameters.FROZEN, TimeModel.CONTINUOUS, Evidence.EXACT
+)
+#: The eigenvalue verdict over sampled SPD inertias (:func:`lyapforce.linear.linearized_verdict`).
+LINEAR_SEARCH_ANY_SPD = Scope(
+    Loop.LINEARISED, InertiaSet.ANY_SPD, Parameters.FROZEN, TimeModel.CONTINUOUS, Evidence.SEARCH
+)
+#: The polytopic Lyapunov SDP over B = βI (:func:`lyapforce.polytopic.max_decay_rate`).
+POLYTOPIC_ISOTROPIC = Scope(
+    Loop.LINEARISED, InertiaSet.ISOTROPIC, Parameters.FROZEN, TimeModel.CONTINUOUS, Evidence.PROVEN
+)
+#: The polytopic Lyapunov SDP over B aligned with the plane frame.
+POLYTOPIC_ALIGNED = Scope(
+    Loop.LINEARISED, InertiaSet.ALIGNED, Parameters.FROZEN, TimeModel.CONTINUOUS, Evidence.PROVEN
+)
+#: The sampled-data loop over the isotropic (B, k) grid (:func:`lyapforce.sampled.max_sample_period`).
+SAMPLED_DATA_ISOTROPIC = Scope(
+    Loop.LINEARISED, InertiaSet.ISOTROPIC, Parameters.FROZEN, TimeModel.SAMPLED, Evidence.SEARCH
+)
+#: A simulation of the robot model.
+SIMULATED = Scope(
+    Loop.NONLINEAR, InertiaSet.ROBOT, Parameters.VARYING, TimeModel.CONTINUOUS, Evidence.SIMULATED,
+    contact="as simulated",
+)

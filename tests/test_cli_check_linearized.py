@@ -16,8 +16,10 @@ RANGE = ["--k-min", "5000", "--k-max", "50000"]
 
 def _check(*args: str) -> dict:
     result = runner.invoke(app, ["check", *args, "--json"])
-    assert result.exit_code == 0, result.output
-    return json.loads(result.stdout)
+    doc = json.loads(result.stdout)
+    # 0 when certified, 1 when valid input but not certified.
+    assert result.exit_code == (0 if doc["certified"] else 1), result.output
+    return doc
 
 
 def test_certified_gains_are_linearly_stable():

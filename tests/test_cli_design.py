@@ -26,9 +26,10 @@ def run(args):
 @pytest.mark.parametrize(
     ("gains", "certified"), [(GOOD, True), (BAD, False)], ids=["certified", "not-certified"]
 )
-def test_check_json_schema_and_exit_zero(gains, certified):
+def test_check_json_schema_and_exit_code(gains, certified):
+    """Exit 0 when certified, 1 when the input is valid but not certified (scripts gate on it)."""
     res = run(["check", *gains, *BOUNDS, "--lambda-min", "2", "--k-min", "1e4", "--k-max", "4e4", "--json"])
-    assert res.exit_code == 0, res.output
+    assert res.exit_code == (0 if certified else 1), res.output
     doc = json.loads(res.stdout)
     for key in ("certified", "rho_interval", "rho", "conditions", "margins"):
         assert key in doc
@@ -43,6 +44,12 @@ def test_check_json_schema_and_exit_zero(gains, certified):
     else:
         assert doc["rho_interval"] is None
         assert doc["reason"]
+        # Not certified: the JSON names the command that finds the nearest certified gains.
+        assert doc["repair_command"].startswith("lyapforce repair --kp 200 --kd 20 --kf 0 --ki 50")
+    # The verdict says what it covers: the nonlinear loop under the bounds given; the
+    # linearised verdict is for frozen B and k only.
+    assert doc["scope"]["loop"] == "nonlinear" and doc["scope"]["bounds"] == "given"
+    assert doc["linearized_scope"]["parameters"] == "frozen"
 
 
 def test_check_text_output():
@@ -53,8 +60,35 @@ def test_check_text_output():
     for eq in ("(41)", "(42)", "(43)"):
         assert eq in res.stdout
     assert "robustness γ*" in res.stdout
+    assert res.stdout.startswith("verdict: CERTIFIED (exit code 0)")
     res = run(["check", *BAD, *BOUNDS])
-    assert res.exit_code == 0 and "NOT certified" in res.stdout and "ρ window: empty" in res.stdout
+    assert res.exit_code == 1 and "NOT certified" in res.stdout and "ρ window: empty" in res.stdout
+    # The headline says what to do next, and that no linearised verdict was asked for.
+    assert "linearised loop: not computed (give --k-min/--k-max" in res.stdout
+    assert "nearest certified gains: lyapforce repair --kp 200 --kd 20 --kf 0 --ki 50 --lambda-max 6 --phi 4" in res.stdout
+
+
+def test_check_not_certified_headline_gives_the_linearised_verdict_and_a_working_repair():
+    """With the ranges, the headline says whether the linearised loop is stable, and its repair
+    command runs and finds certified gains."""
+    import shlex
+
+    res = run(["check", *BAD, *BOUNDS, "--k-min", "1e4", "--k-max", "4e4"])
+    assert res.exit_code == 1
+    head = res.stdout.split("\n\n")[0]
+    assert "linearised loop over the ranges: UNSTABLE" in head
+    assert "B and k frozen in time" in head
+    line = next(s for s in head.splitlines() if "nearest certified gains:" in s).split(": ", 1)[1]
+    rep = run([*shlex.split(line)[1:], "--json", "-q"])
+    assert rep.exit_code == 0, rep.output
+    assert json.loads(rep.stdout)["certified"] is True
+
+
+def test_check_help_documents_the_exit_codes():
+    res = run(["check", "--help"])
+    assert res.exit_code == 0
+    flat = " ".join(res.stdout.split())
+    assert "0 when the gains are certified, 1 when they are valid input but not certified" in flat
 
 
 @pytest.mark.parametrize(

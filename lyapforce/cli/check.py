@@ -1,7 +1,8 @@
 """``lyapforce check``: are these gains certified? The ρ window, each condition's slack, margins.
 
-A thin layer over :func:`lyapforce.conditions.check`. The exit code is 0 whatever the
-verdict; 2 for bad input (a message on stderr, no traceback).
+A thin layer over :func:`lyapforce.conditions.check`. Exit codes, for scripts: 0 when the gains
+are certified, 1 when they are valid input but not certified, 2 for bad input (a message on
+stderr, no traceback).
 """
 
 from __future__ import annotations
@@ -12,9 +13,16 @@ import typer
 
 from ..conditions import CheckResult, check
 from ..spec import Gains, PlantBounds, to_dict
+from ..status import LINEAR_SEARCH_ANY_SPD, BoundsKind, theorem_scope
 from ._common import emit_json, fail, guarded
 
-__all__ = ["register", "check_command", "render_check", "check_json"]
+__all__ = ["register", "check_command", "render_check", "check_json", "render_headline",
+           "repair_command_line", "EXIT_CERTIFIED", "EXIT_NOT_CERTIFIED"]
+
+#: Exit code of ``check`` when the gains are certified.
+EXIT_CERTIFIED = 0
+#: Exit code of ``check`` when the gains are valid input but not certified (2 is bad input).
+EXIT_NOT_CERTIFIED = 1
 
 #: What each condition says, for the text output.
 CONDITION_TEXT = {
@@ -83,6 +91,66 @@ def render_check(res: CheckResult) -> str:
     return "\n".join(lines)
 
 
+def repair_command_line(res: CheckResult, stiffness: tuple[float, float] | None = None) -> str:
+    """The ``lyapforce repair`` command that finds the nearest certified gains to ``res.gains``.
+
+    Parameters
+    ----------
+    res : CheckResult
+        The check of the gains.
+    stiffness : (float, float), optional
+        The stiffness range given to ``check``, N/m.
+
+    Returns
+    -------
+    str
+    """
+    g, b = res.gains, res.bounds
+    line = (
+        f"lyapforce repair --kp {_g(g.kp)} --kd {_g(g.kd)} --kf {_g(g.kf)} --ki {_g(g.ki)} "
+        f"--lambda-max {_g(b.lambda_max)} --phi {_g(b.phi)}"
+    )
+    if b.lambda_min is not None:
+        line += f" --lambda-min {_g(b.lambda_min)}"
+    if stiffness is not None:
+        line += f" --k-min {_g(stiffness[0])} --k-max {_g(stiffness[1])}"
+    return line
+
+
+def render_headline(res: CheckResult, lin=None, stiffness=None) -> str:  # noqa: ANN001 - lazily imported types
+    """The verdict with its scope and, when not certified, what the linearised loop does and how to repair.
+
+    Parameters
+    ----------
+    res : CheckResult
+        The check.
+    lin : LinearizedVerdict, optional
+        The linearised verdict over the ranges (None when no stiffness range was given).
+    stiffness : (float, float), optional
+        The stiffness range, N/m.
+
+    Returns
+    -------
+    str
+    """
+    verdict = "CERTIFIED" if res.certified else "NOT certified"
+    lines = [
+        f"verdict: {verdict} (exit code {EXIT_CERTIFIED if res.certified else EXIT_NOT_CERTIFIED})",
+        f"  scope: {theorem_scope(BoundsKind.GIVEN).describe()}",
+    ]
+    if not res.certified:
+        if lin is None:
+            lines.append("  linearised loop: not computed (give --k-min/--k-max for its verdict over the ranges).")
+        else:
+            state = "stable" if lin.stable else "UNSTABLE"
+            lines.append(
+                f"  linearised loop over the ranges: {state} (max Re λ = {_g(lin.max_real_part)} 1/s; "
+                f"{LINEAR_SEARCH_ANY_SPD.short()})"
+            )
+        lines.append(f"  nearest certified gains: {repair_command_line(res, stiffness)}")
+    return "\n".join(lines)
+
+
 def check_json(res: CheckResult) -> dict:
     """The JSON document of ``lyapforce check --json``.
 
@@ -117,7 +185,11 @@ def check_command(
     k_max: float | None = typer.Option(None, "--k-max", help="Largest environment stiffness, N/m."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
 ) -> None:
-    """Check gains against the derived conditions (41)-(43): verdict, ρ window, slacks, margins."""
+    """Check gains against the derived conditions (41)-(43): verdict, ρ window, slacks, margins.
+
+    Exit code: 0 when the gains are certified, 1 when they are valid input but not certified,
+    2 on bad input.
+    """
     gains = Gains(kp=kp, kd=kd, kf=kf, ki=ki)
     bounds = PlantBounds(lambda_max=lambda_max, phi=phi, lambda_min=lambda_min)
     if (k_min is None) != (k_max is None):
@@ -134,11 +206,19 @@ def check_command(
     if as_json:
         doc = check_json(res)
         doc["linearized"] = None if lin is None else linearized_json(lin)
+        doc["scope"] = to_dict(theorem_scope(BoundsKind.GIVEN))
+        doc["linearized_scope"] = None if lin is None else to_dict(LINEAR_SEARCH_ANY_SPD)
+        if not res.certified:
+            doc["repair_command"] = repair_command_line(res, stiffness)
         emit_json(doc)
     else:
+        typer.echo(render_headline(res, lin, stiffness))
+        typer.echo("")
         typer.echo(render_check(res))
         typer.echo("")
         typer.echo(render_linearized(lin))
+    if not res.certified:
+        raise typer.Exit(EXIT_NOT_CERTIFIED)
 
 
 def linearized_json(lin) -> dict:  # noqa: ANN001 - LinearizedVerdict, imported lazily
