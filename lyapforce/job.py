@@ -47,6 +47,7 @@ import numpy as np
 from . import __version__
 from ._progress import Progress, progress_bar
 from .attraction import region_of_attraction
+from .campaign import CampaignSummary as CampaignResultSummary
 from .campaign import Uncertainty, run_campaign
 from .conditions import (
     CheckResult,
@@ -60,9 +61,21 @@ from .linear import linearized_verdict, region_comparison
 from .polytopic import max_decay_rate
 from .robots import load_robot
 from .sampled import SampledVerdict, max_sample_period
-from .simulate import SimulationResult, simulate, simulation_problem
+from .simulate import SimulationMetrics, SimulationResult, simulate, simulation_problem
 from .spec import Gains, PlantBounds, Problem, Workspace
-from .status import BoundsKind, GainSource, SamplePeriodStatus
+from .status import (
+    LINEAR_EXACT_ISOTROPIC,
+    LINEAR_SEARCH_ANY_SPD,
+    POLYTOPIC_ALIGNED,
+    POLYTOPIC_ISOTROPIC,
+    SAMPLED_DATA_ISOTROPIC,
+    SIMULATED,
+    BoundsKind,
+    GainSource,
+    SamplePeriodStatus,
+    Scope,
+    theorem_scope,
+)
 from .workflow import Design, ProblemBounds, problem_bounds
 from .workflow import design as design_gains
 
@@ -415,6 +428,11 @@ class RunSummary:
         The run's metrics.
     trace : Trace
         Its time series.
+    outcome : SimulationMetrics, optional
+        The simulation's own metrics (:class:`lyapforce.simulate.SimulationMetrics`): peak
+        force, contact losses and the rest, as the library computed them.
+    scope : Scope
+        What a simulation shows (:data:`lyapforce.status.SIMULATED`): particular runs, not a proof.
     """
 
     scenario: str
@@ -422,6 +440,13 @@ class RunSummary:
     converged: bool
     metrics: tuple[Metric, ...]
     trace: Trace
+    outcome: SimulationMetrics | None = None
+    scope: Scope = SIMULATED
+
+    @property
+    def lost_contact(self) -> bool:
+        """Whether the run left the surface after first touching it."""
+        return self.outcome is not None and self.outcome.contact_losses > 0
 
 
 @dataclass(frozen=True)
@@ -442,6 +467,12 @@ class CampaignSummary:
         Worst value of each metric over the runs.
     seconds : float
         Wall time, s.
+    peak_force : float, optional
+        Largest normal contact force over every run, N.
+    result : lyapforce.campaign.CampaignSummary, optional
+        The campaign's own summary, as the library computed it.
+    scope : Scope
+        What a campaign shows: sampled runs, not a proof.
     """
 
     runs: int
@@ -450,6 +481,9 @@ class CampaignSummary:
     sampled: str
     worst: tuple[Metric, ...]
     seconds: float
+    peak_force: float | None = None
+    result: CampaignResultSummary | None = None
+    scope: Scope = SIMULATED
 
     @property
     def success_rate(self) -> float:
@@ -560,6 +594,11 @@ class BeyondSummary:
         The same with a one-sample delay, s.
     notes : tuple of str
         Why a part is missing, and what each part assumes.
+    exact_scope, linearized_scope, polytopic_scope, sampled_scope : Scope
+        What the exact region, the eigenvalue verdict, the polytopic SDP and the sampled-data
+        limit cover (all: the linearised loop with B and k frozen in time).
+    roa_scope : Scope, optional
+        What the region of attraction covers (the theorem's scope: it comes from V (29)).
     """
 
     grid_points: int
@@ -590,6 +629,11 @@ class BeyondSummary:
     max_period: float | None
     max_period_delay: float | None
     notes: tuple[str, ...] = ()
+    exact_scope: Scope = LINEAR_EXACT_ISOTROPIC
+    linearized_scope: Scope = LINEAR_SEARCH_ANY_SPD
+    polytopic_scope: Scope = POLYTOPIC_ISOTROPIC
+    sampled_scope: Scope = SAMPLED_DATA_ISOTROPIC
+    roa_scope: Scope | None = None
 
 
 @dataclass(frozen=True)
@@ -651,6 +695,11 @@ class JobResult:
     timings: tuple[tuple[str, float], ...] = ()
     notes: tuple[str, ...] = field(default=())
     settings: JobSettings | None = None
+
+    @property
+    def scope(self) -> Scope:
+        """What the verdict covers: the paper's theorem for the nonlinear loop under the bounds."""
+        return theorem_scope(BoundsKind(self.bounds.kind))
 
 
 # --------------------------------------------------------------------------- settings
@@ -946,9 +995,11 @@ RUN_METRICS: tuple[tuple[str, str, str], ...] = (
     ("final_force_error", "final force error", "N"),
     ("final_tangential_error", "final tangential error", "m"),
     ("distance_to_equilibrium", "distance to x∞ (12)", "m"),
+    ("peak_force", "peak contact force", "N"),
     ("force_overshoot", "force overshoot", "N"),
     ("settling_time", "settling time", "s"),
     ("contact_losses", "contact losses", ""),
+    ("contact_loss_time", "time out of contact after first contact", "s"),
     ("max_penetration", "largest penetration", "m"),
     ("v_nonincreasing", "V non-increasing", ""),
 )
@@ -987,6 +1038,7 @@ def _run_summary(res: SimulationResult, problem: Problem, points: int) -> RunSum
         converged=bool(m.converged),
         metrics=metrics,
         trace=_trace(res, problem, points),
+        outcome=m,
     )
 
 
@@ -1068,6 +1120,8 @@ def _campaign_stage(problem: Problem, gains: Gains, rho: float | None, settings:
         sampled=sampled,
         worst=tuple(Metric(label, getattr(s, attr), unit) for attr, label, unit in CAMPAIGN_METRICS),
         seconds=time.perf_counter() - t0,
+        peak_force=max((r.metrics.peak_force for r in res.runs if r.metrics is not None), default=None),
+        result=s,
     )
 
 
@@ -1116,7 +1170,12 @@ def _raw_e_max() -> float:
 
 
 def _beyond_stage(
-    problem: Problem, pb: PlantBounds, gains: Gains, region: RegionGrid, settings: JobSettings
+    problem: Problem,
+    pb: PlantBounds,
+    gains: Gains,
+    region: RegionGrid,
+    settings: JobSettings,
+    kind: BoundsKind = BoundsKind.GIVEN,
 ) -> BeyondSummary:
     """Stage 7: beyond the paper (issue 7), each part from its finished module.
 
@@ -1136,6 +1195,7 @@ def _beyond_stage(
         notes.append("linearised verdict: λ_m not given; a fraction of λ_M was assumed.")
 
     poly_ok: bool | None = None
+    poly_vertices = "isotropic"
     alpha = min_p = max_lmi = None
     status = ""
     try:
@@ -1145,6 +1205,7 @@ def _beyond_stage(
         status = "failed"
     else:
         poly_ok = bool(pc.certified)
+        poly_vertices = str(pc.vertices)
         alpha = _opt_float(pc.alpha) if pc.certified else None
         min_p = _opt_float(pc.recheck_min_eig_P) if pc.certified else None
         max_lmi = _opt_float(pc.recheck_max_eig_lmi) if pc.certified else None
@@ -1205,6 +1266,8 @@ def _beyond_stage(
         max_period=limits[0],
         max_period_delay=limits[1],
         notes=tuple(notes),
+        polytopic_scope=POLYTOPIC_ALIGNED if poly_vertices == "aligned" else POLYTOPIC_ISOTROPIC,
+        roa_scope=None if roa is None else theorem_scope(kind),
     )
 
 
@@ -1308,7 +1371,7 @@ def run_job(
         region = _timed(timings, "region", lambda: _region_stage(problem, pb, design.gains, settings))
         bar.advance()
         beyond = _timed(
-            timings, "beyond", lambda: _beyond_stage(problem, pb, design.gains, region, settings)
+            timings, "beyond", lambda: _beyond_stage(problem, pb, design.gains, region, settings, pbounds.kind)
         )
         bar.advance()
     return JobResult(

@@ -40,6 +40,7 @@ from lyapforce.report import SECTIONS, render_html, render_pdf, write_report_fil
 from lyapforce.report._format import MINUS, fmt
 from lyapforce.report.pdf import typst_inputs
 from lyapforce.spec import Gains, load_problem
+from lyapforce.status import BoundsKind
 
 ROOT = Path(__file__).resolve().parents[1]
 POINT_MASS = ROOT / "examples" / "point_mass.toml"
@@ -82,7 +83,7 @@ def synthetic_job(name: str = "point-mass", description: str = "a test problem")
             lambda_min=2.0,
             lambda_max=6.0,
             phi=4.0,
-            kind="user",
+            kind=BoundsKind.GIVEN,
             source="analytic point model",
             extrema=(Extremum("lambda_max", 6.0, x=(0.1, 0.0, -0.02), q=(0.1, 0.0, -0.02)),),
         ),
@@ -386,7 +387,12 @@ def test_pdf_has_sections_and_numbers(pdf: bytes, job: JobResult):
     section = flat[flat.rindex("Beyond the paper"):flat.rindex("Versions and reproduction")]
     for printed in BEYOND_PRINTED:
         assert printed in section, f"{printed!r} missing from the PDF section"
-    assert "largest certified decay rate α, dV/dt ≤ −2αV (1/s) 6.875" in section
+    # The SDP's rate is labelled as what it is: a rate of the frozen, isotropic, linearised loop.
+    assert (
+        "decay rate α of the linearised loop with frozen isotropic B = βI, β ∈ [λ_m, λ_M], "
+        "k ∈ [k_min, k_max] (dV/dt ≤ −2αV; not a rate for the robot) (1/s) 6.875"
+    ) in section
+    assert "certified decay rate" not in flat
 
 
 def test_pdf_takes_user_strings_as_text(hostile_job: JobResult):
@@ -489,3 +495,74 @@ def test_cli_report_errors(args: list[str], message: str):
     assert result.exit_code == 2
     assert message in result.output
     assert "Traceback" not in result.output
+
+
+# --------------------------------------------------------------------------- scope and headline
+def _flat_html_text(html: str) -> str:
+    return re.sub(r"\s+", " ", " ".join(_parse(html).text))
+
+
+@pytest.mark.parametrize("fmt_name", ["html", "pdf"])
+def test_summary_groups_statements_by_scope(job: JobResult, html: str, pdf: bytes, fmt_name: str):
+    """Both formats sort the summary into theorem / linearised / simulations, each with its scope,
+    and never call a linearised or frozen-parameter result a certificate for the robot."""
+    text = _flat_html_text(html) if fmt_name == "html" else re.sub(r"\s+", " ", _pdf_text(pdf))
+    summary = text[text.index("Summary"):text.index("Problem", text.index("(c) What the simulations showed"))]
+    order = [summary.index(t) for t in (
+        "(a) The theorem, for the nonlinear loop",
+        "(b) The linearised loop, B and k frozen in time",
+        "(c) What the simulations showed",
+    )]
+    assert order == sorted(order)
+    assert "Scope of the verdict: proved" in summary and "for the bounds given" in summary
+    theorem = summary[order[0]:order[1]]
+    # The guaranteed region of initial conditions sits in the theorem group, with its numbers.
+    assert "‖e(0)‖ ≤ 0.0125 m at rest (in the plane ≤ 0.03625 m), ‖ẋ(0)‖ ≤ 0.9375 m/s" in theorem
+    assert "contact permanent" in theorem and "B and k frozen in time" in theorem
+    linear = summary[order[1]:order[2]]
+    assert "frozen isotropic B = βI" in linear and "6.875" in linear
+    assert "certified decay rate" not in text
+
+
+def test_summary_shows_peak_force_and_says_converged_only_when_it_did(tmp_path: Path):
+    """A run that lost contact and did not converge says so, with its peak force; the campaign's
+    worst peak is shown next to the verdict."""
+    from lyapforce.report.wording import run_outcome
+    from lyapforce.simulate import SimulationMetrics
+
+    base = synthetic_job()
+    bounced = SimulationMetrics(
+        final_force_error=3.0, final_force_rel_error=0.6, final_tangential_error=1e-4,
+        distance_to_equilibrium=2e-3, force_overshoot=119.0, settling_time=None, contact_losses=2,
+        max_penetration=0.01, in_contact_at_end=True, v_nonincreasing=None, v_max_increase=None,
+        diverged=False, divergence_reason=None, divergence_time=None, converged=False,
+        peak_force=124.0, contact_loss_time=0.625,
+    )
+    runs = list(base.runs)
+    runs[1] = dataclasses.replace(runs[1], converged=False, outcome=bounced)
+    campaign = dataclasses.replace(base.campaign, peak_force=218.0)
+    job = dataclasses.replace(base, runs=tuple(runs), campaign=campaign)
+    outcome = run_outcome(job.runs[1])
+    assert outcome.startswith("did not converge within the run; lost contact 2 times (0.625 s out of contact)")
+    assert "peak force 124 N (24.8 × f_d)" in outcome and "overshoot 119 N (23.8 × f_d)" in outcome
+    text = _flat_html_text(render_html(job))
+    sims = text[text.index("(c) What the simulations showed"):text.index("2. Problem")]
+    assert "full compensation (9)+(11) did not converge within the run; lost contact 2 times" in sims
+    assert "converged to x∞ and f_d" in sims  # the other runs, which did converge (made-up)
+    assert "worst peak force 218 N (43.6 × f_d)" in sims
+    pdf_text = re.sub(r"\s+", " ", _pdf_text(render_pdf(job)))
+    assert "lost contact 2 times (0.625 s out of contact)" in pdf_text
+    assert "worst peak force 218 N" in pdf_text
+
+
+def test_not_certified_summary_gives_the_linearised_verdict_and_the_repair_command(job: JobResult):
+    design = dataclasses.replace(job.design, certified=False, rho=None, rho_interval=None)
+    beyond = dataclasses.replace(job.beyond, linearized_stable=False, max_real_part=2.5,
+                                 guaranteed_error=None)
+    bad = dataclasses.replace(job, design=design, beyond=beyond)
+    text = _flat_html_text(render_html(bad))
+    theorem = text[text.index("(a) The theorem"):text.index("(b) The linearised loop")]
+    assert "NOT CERTIFIED" in text
+    assert "linearised loop over the ranges UNSTABLE (max Re λ = 2.5 1/s" in theorem
+    assert "nearest certified gains lyapforce repair examples/point_mass.toml --kp 2345.6" in theorem
+    assert "guaranteed region of initial conditions none (no ρ window)" in theorem

@@ -11,6 +11,9 @@ from typing import Any
 
 from ..job import BeyondSummary, JobResult, RunSummary
 from ._format import fmt, fmt_interval, fmt_vec
+from .wording import CONTROLLER as _CONTROLLER
+from .wording import POLYTOPIC_RATE_LABEL, summary_groups, verdict_text
+from .wording import SCENARIO as _SCENARIO
 
 __all__ = ["SECTIONS", "build_context", "sym"]
 
@@ -28,12 +31,6 @@ SECTIONS: tuple[tuple[str, str], ...] = (
     ("reproduce", "Versions and reproduction"),
 )
 
-_SCENARIO = {
-    "contact": "contact from rest near the equilibrium",
-    "unplanned": "unplanned contact (start in free space)",
-    "setpoint": "set-point change along the surface",
-}
-_CONTROLLER = {"paper": "paper law (16)", "full": "full compensation (9)+(11)"}
 _PACKAGE_LABEL = {"pin": "Pinocchio (pin)", "clarabel": "Clarabel", "cvxpy": "CVXPY", "numpy": "NumPy",
                   "sympy": "SymPy", "scipy": "SciPy"}
 
@@ -184,7 +181,10 @@ def _metric_table(runs: tuple[RunSummary, ...]) -> dict[str, Any]:
         for run in runs
     ]
     by_run = [{(m.name, m.unit): m for m in run.metrics} for run in runs]
-    rows = [{"name": "converged to x∞, f_d", "unit": "", "cells": [fmt(run.converged) for run in runs]}]
+    rows = [
+        {"name": "converged to x∞, f_d", "unit": "", "cells": [fmt(run.converged) for run in runs]},
+        {"name": "lost contact", "unit": "", "cells": [fmt(run.lost_contact) for run in runs]},
+    ]
     for key in names:
         rows.append(
             {"name": key[0], "unit": key[1], "cells": [fmt(by[key].value) if key in by else "—" for by in by_run]}
@@ -214,8 +214,9 @@ def _beyond(job: JobResult) -> dict[str, Any] | None:
         {"label": "closed-form Routh–Hurwitz verdict for B = βI", "value": "stable" if b.isotropic_exact else "UNSTABLE"},
     ]
     polytopic = [
-        {"label": "chosen gains certified by the SDP (numpy re-check passed)", "value": fmt(b.polytopic_certified)},
-        {"label": "largest certified decay rate α, dV/dt ≤ −2αV (1/s)", "value": fmt(b.polytopic_decay_rate)},
+        {"label": "SDP feasible for the chosen gains (numpy re-check passed)", "value": fmt(b.polytopic_certified)},
+        {"label": POLYTOPIC_RATE_LABEL.get(b.polytopic_scope.inertia, POLYTOPIC_RATE_LABEL["isotropic"]) + " (1/s)",
+         "value": fmt(b.polytopic_decay_rate)},
         {"label": "re-check: smallest eigenvalue of P over its largest, worst vertex (> 0)", "value": fmt(b.polytopic_recheck_min_eig_p)},
         {"label": "re-check: largest eigenvalue of a vertex LMI over its largest magnitude (< 0)", "value": fmt(b.polytopic_recheck_max_eig_lmi)},
         {"label": "solver and Lyapunov family", "value": b.polytopic_status or "—"},
@@ -236,6 +237,13 @@ def _beyond(job: JobResult) -> dict[str, Any] | None:
         {"label": "largest stable T, zero-order hold and a one-sample delay (s)", "value": fmt(b.max_period_delay)},
     ]
     return {
+        "scopes": {
+            "exact": b.exact_scope.describe(),
+            "linearized": b.linearized_scope.describe(),
+            "polytopic": b.polytopic_scope.describe(),
+            "roa": (b.roa_scope or job.scope).describe(),
+            "sampled": b.sampled_scope.describe(),
+        },
         "exact": exact,
         "polytopic": polytopic,
         "roa": roa,
@@ -261,11 +269,7 @@ def build_context(job: JobResult) -> dict[str, Any]:
     """
     d = job.design
     cert = job.certificate
-    verdict = (
-        "CERTIFIED: the numeric certificate holds for these gains."
-        if d.certified and cert.verified
-        else "NOT CERTIFIED: the numeric certificate does not hold for these gains."
-    )
+    verdict = verdict_text(job)
     runs_by_scenario: dict[str, list[str]] = {}
     for i, run in enumerate(job.runs):
         runs_by_scenario.setdefault(run.scenario, []).append(str(i))
@@ -292,31 +296,10 @@ def build_context(job: JobResult) -> dict[str, Any]:
             "points": f"{len(r.kp)} × {len(r.kd)}",
             "gamma": fmt(r.robustness_min),
         }
-    facts = [
-        {"label": "plant bounds λ_M, Φ (kg)", "value": f"{fmt(job.bounds.lambda_max)}, {fmt(job.bounds.phi)} ({job.bounds.kind})"},
-        {"label": "ρ window (1/s)", "value": fmt_interval(d.rho_interval)},
-        {"label": "robustness factor γ* (required γ_min)", "value": f"{fmt(d.robustness)} ({fmt(d.robustness_min)})"},
-        {"label": "force-loop rate ω = k_I/(1 + k_F) (1/s)", "value": fmt(d.force_rate)},
-        {"label": "errata found in the paper", "value": str(sum(not e.agrees for e in job.derivation.equations))},
-    ]
-    for run in job.runs:
-        facts.append(
-            {
-                "label": f"simulation: {_SCENARIO.get(run.scenario, run.scenario)}, {_CONTROLLER.get(run.controller, run.controller)}",
-                "value": "converged to x∞ and f_d" if run.converged else "did not converge within the run",
-            }
-        )
-    if job.campaign is not None:
-        facts.append(
-            {"label": "campaign", "value": f"{job.campaign.successes} of {job.campaign.runs} runs succeeded"}
-        )
     beyond = _beyond(job)
-    if beyond is not None:
-        facts.append(
-            {"label": "share of the exactly stable (k_P, k_D) grid that (41)–(43) certify", "value": beyond["share"]}
-        )
     return {
-        "facts": facts,
+        "summary": summary_groups(job),
+        "scope": job.scope.describe(),
         "sections": [{"id": i, "title": t} for i, t in SECTIONS],
         "name": job.problem.name,
         "description": job.problem.description,
@@ -363,7 +346,7 @@ def build_context(job: JobResult) -> dict[str, Any]:
                 {"name": "robustness factor γ* (λ_M and Φ may both grow by this factor)", "value": fmt(d.robustness)},
                 {"name": "required robustness factor γ_min", "value": fmt(d.robustness_min)},
                 {"name": "force-loop rate ω = k_I/(1 + k_F) (1/s)", "value": fmt(d.force_rate)},
-                {"name": "worst-case decay rate of the linearised loop (1/s, sampled)", "value": fmt(d.decay_rate)},
+                {"name": "worst-case decay rate of the linearised loop over sampled SPD B in [λ_m, λ_M], B and k frozen in time (1/s; a search, not a proof)", "value": fmt(d.decay_rate)},
             ],
             "objective": d.objective,
             "active_limits": ", ".join(d.active_limits) or "none",

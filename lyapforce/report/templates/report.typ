@@ -72,7 +72,12 @@ acting on the arm in operational space (2) in contact with a frictionless elasti
   ..d.design.gains.map(g => (sym(g.symbol), g.value, g.unit)).flatten(),
   emph[ρ], d.design.rho, [1/s],
 )
-#kv(d.facts)
+#text(8.5pt, fill: luma(70))[Scope of the verdict: #d.scope]
+#for g in d.summary [
+  #heading(level: 2, numbering: none, g.title)
+  #text(8.5pt, fill: luma(70), g.scope)
+  #kv(g.rows)
+]
 Predicted equilibrium (12)–(13): the force error vanishes, $f_infinity = f_d$, at the expense of a position error along $n$:
 #eqn("12", $ x_infinity = n f_(d n) / k + n n^T x_0 + (I - n n^T) x_d $)
 
@@ -224,21 +229,27 @@ The arm with the designed gains, contact force from the unilateral plane (8). Th
   no Coriolis term) has, for $B = beta I$, the normal characteristic polynomial
   $beta s^3 + k_D s^2 + (k_P + (1 + k_F) k) s + k_I k$: Routh–Hurwitz gives its exact stable region.
   (41)–(43) certify *#b.share* of it with $Phi$ and #b.share_linear with $Phi = 0$.
+  #text(8.5pt, fill: luma(70))[Scope: #b.scopes.exact]
   #kv(b.exact)
 
   *A less conservative certificate.* A semidefinite program searches a quadratic Lyapunov function
-  of the linearised loop, holding at once at every vertex of the inertia/stiffness box, with the
-  largest decay rate $alpha$; every certificate is re-checked in numpy.
+  of the linearised loop, holding at once at every vertex of the isotropic inertia/stiffness box,
+  with the largest decay rate $alpha$; every solution is re-checked in numpy. It covers only frozen
+  $B = beta I$ (or $B$ aligned with $n$) and frozen $k$: not a $B$ that is not isotropic (the
+  robot's own $B(x)$ in general), not $B$ and $k$ varying in time, not the nonlinear loop.
+  #text(8.5pt, fill: luma(70))[Scope: #b.scopes.polytopic]
   #kv(b.polytopic)
 
   *Region of attraction.* $Phi$ bounds the inertia's derivative only for $norm(e) <= e_max$, so the
   theorem holds only there. The largest level set of $V$ (29) inside that ball, worst case over $B$
   and $k$, gives initial conditions guaranteed to converge (the force integral of (16) starting at zero).
+  #text(8.5pt, fill: luma(70))[Scope: #b.scopes.roa]
   #kv(b.roa)
 
   *Digital implementation.* The sampled-data loop (zero-order hold, force integral by forward Euler,
   plant discretised exactly) over the isotropic $(B, k)$ grid; stable while every spectral radius is
   below 1.
+  #text(8.5pt, fill: luma(70))[Scope: #b.scopes.sampled]
   #kv(b.sampled)
   #for n in b.notes [- #n]
 ] else [The analyses beyond the paper were not computed.]
