@@ -300,3 +300,38 @@ def test_quick_mode_says_its_runs_are_previews(job: JobResult):
 
     assert QUICK_MODE_NOTE in job.notes
     assert FULL_COMPENSATION_NOTE not in job.notes
+
+
+def test_every_verdict_carries_its_scope(job: JobResult):
+    """The theorem covers the nonlinear loop under the given bounds; the beyond-the-paper results
+    the linearised loop with B and k frozen (the polytopic SDP: isotropic B only); runs are
+    simulations. The JSON carries the same labels."""
+    from lyapforce.status import InertiaSet, Parameters, ScopeGroup
+
+    assert job.scope.covers_robot and job.scope.bounds is BoundsKind.GIVEN
+    b = job.beyond
+    assert b is not None
+    assert b.polytopic_scope.inertia is InertiaSet.ISOTROPIC and not b.polytopic_scope.covers_robot
+    for scope in (b.exact_scope, b.linearized_scope, b.polytopic_scope, b.sampled_scope):
+        assert scope.group is ScopeGroup.LINEARISED and scope.parameters is Parameters.FROZEN
+    assert b.roa_scope is not None and b.roa_scope.group is ScopeGroup.THEOREM
+    assert all(r.scope.group is ScopeGroup.SIMULATION for r in job.runs)
+    doc = json.loads(json.dumps(to_dict(job), allow_nan=False))
+    assert doc["beyond"]["polytopic_scope"]["parameters"] == "frozen"
+    assert doc["beyond"]["polytopic_scope"]["inertia"] == "isotropic"
+
+
+def test_runs_carry_the_simulation_s_metrics(job: JobResult):
+    """Peak force and contact losses come from lyapforce.simulate's own metrics; the campaign's
+    worst peak is the largest of its runs'."""
+    for run in job.runs:
+        m = run.outcome
+        assert m is not None and m.converged == run.converged
+        assert m.peak_force >= job.problem.task.force * (1 - tolerances.FINAL_FORCE_RTOL) or not m.converged
+        # The trace is down-sampled from the run: its largest force cannot exceed the run's peak.
+        assert m.peak_force >= float(np.max(run.trace.force)) - 1e-9 * m.peak_force
+        assert run.lost_contact == (m.contact_losses > 0)
+        assert m.contact_loss_time >= 0.0 and (m.contact_loss_time > 0) <= (m.contact_losses > 0)
+    c = job.campaign
+    assert c is not None and c.peak_force is not None and c.peak_force > 0
+    assert c.result is not None and c.result.runs == c.runs
