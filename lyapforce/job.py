@@ -40,6 +40,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from importlib import metadata
+from pathlib import Path
 from typing import Any, TypeVar
 
 import numpy as np
@@ -62,7 +63,7 @@ from .polytopic import max_decay_rate
 from .robots import load_robot
 from .sampled import SampledVerdict, max_sample_period
 from .simulate import SimulationMetrics, SimulationResult, simulate, simulation_problem
-from .spec import Gains, PlantBounds, Problem, Workspace
+from .spec import Gains, PlantBounds, Problem, Workspace, to_dict
 from .status import (
     LINEAR_EXACT_ISOTROPIC,
     LINEAR_SEARCH_ANY_SPD,
@@ -74,6 +75,7 @@ from .status import (
     GainSource,
     SamplePeriodStatus,
     Scope,
+    Verdict,
     theorem_scope,
 )
 from .workflow import Design, ProblemBounds, problem_bounds
@@ -103,6 +105,9 @@ __all__ = [
     "run_job",
     "collect_versions",
     "default_command",
+    "job_document",
+    "job_document_schema",
+    "SCHEMA_PATH",
 ]
 
 #: Distributions whose versions a report lists (import name in brackets where it differs).
@@ -157,6 +162,9 @@ class BoundsSummary:
         Factor applied to λ_M and Φ (and 1/factor to λ_m).
     extrema : tuple of Extremum
         Where each bound occurs.
+    branches : tuple of dict
+        One entry per inverse-kinematics branch bounded, when the bounds name branches
+        (``lyapforce.bounds``); empty otherwise.
     """
 
     lambda_min: float | None
@@ -169,6 +177,7 @@ class BoundsSummary:
     samples: int | None = None
     safety_factor: float = 1.0
     extrema: tuple[Extremum, ...] = ()
+    branches: tuple[dict[str, Any], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -839,6 +848,7 @@ def _bounds_summary(problem: Problem, bounds: ProblemBounds) -> BoundsSummary:
         samples=int(br.samples) or None,
         safety_factor=float(br.safety_factor),
         extrema=tuple(e for e in extrema if e is not None),
+        branches=tuple(to_dict(b) for b in (getattr(br, "branches", None) or ())),
     )
 
 
@@ -1393,3 +1403,266 @@ def run_job(
         notes=tuple(notes),
         settings=settings,
     )
+
+
+# --------------------------------------------------------------------------- machine-readable result
+#: Version of the ``report.json`` layout (:func:`job_document`); bumped when a key changes meaning.
+DOCUMENT_VERSION = "1"
+
+
+def _scope_doc(scope: Scope | None) -> dict[str, Any] | None:
+    if scope is None:
+        return None
+    doc = to_dict(scope)
+    doc["group"] = str(scope.group)
+    doc["covers_robot"] = scope.covers_robot
+    doc["text"] = scope.describe()
+    return doc
+
+
+def job_document(job: JobResult) -> dict[str, Any]:
+    """The machine-readable job result written as ``report.json`` (schema: :func:`job_document_schema`).
+
+    Keys: ``schema_version``, ``problem`` (the problem as loaded), ``source``, ``command``,
+    ``created``, ``quick``, ``bounds`` (λ_m, λ_M, Φ in kg, kind, where each extreme occurs, and
+    ``branches`` when the bounds name IK branches), ``gains``, ``rho`` and ``rho_interval`` (1/s),
+    ``verdict`` (``certified``, ``verdict``, ``scope`` — the theorem's), ``conditions``,
+    ``margins``, ``certificate``, ``simulations`` (per run: scenario, controller, converged,
+    lost_contact, the simulation's ``metrics`` including ``peak_force`` in N, ``scope``),
+    ``campaign`` (counts, ``peak_force``, worst metrics, ``scope``; null when none ran),
+    ``linearised`` (each beyond-the-paper result with its ``scope``), ``region_of_attraction``
+    (with the theorem's scope), ``versions``, ``notes``.
+
+    Parameters
+    ----------
+    job : JobResult
+        The computed job.
+
+    Returns
+    -------
+    dict
+        JSON-ready (``json.dumps(..., allow_nan=False)`` works).
+    """
+    from .spec import to_dict as _to_dict
+
+    d, b, c = job.design, job.beyond, job.campaign
+    sims = [
+        {
+            "scenario": r.scenario,
+            "controller": r.controller,
+            "converged": bool(r.converged),
+            "lost_contact": bool(r.lost_contact),
+            "metrics": None if r.outcome is None else _to_dict(r.outcome),
+            "scope": _scope_doc(r.scope),
+        }
+        for r in job.runs
+    ]
+    campaign = None
+    if c is not None:
+        campaign = {
+            "runs": c.runs,
+            "successes": c.successes,
+            "success_rate": c.success_rate,
+            "criteria": c.criteria,
+            "sampled": c.sampled,
+            "peak_force": c.peak_force,
+            "summary": None if c.result is None else _to_dict(c.result),
+            "scope": _scope_doc(c.scope),
+        }
+    linearised = roa = None
+    if b is not None:
+        linearised = {
+            "exact_region": {
+                "grid_points": b.grid_points, "stable_count": b.stable_count,
+                "certified_count": b.certified_count, "certified_share": b.certified_share,
+                "certified_linear_share": b.certified_linear_share,
+                "certified_unstable": b.certified_unstable, "scope": _scope_doc(b.exact_scope),
+            },
+            "eigenvalue_verdict": {
+                "stable": b.linearized_stable, "max_real_part": b.max_real_part,
+                "samples": b.linearized_samples, "scope": _scope_doc(b.linearized_scope),
+            },
+            "polytopic": {
+                "feasible": b.polytopic_certified, "decay_rate": b.polytopic_decay_rate,
+                "recheck_min_eig_p": b.polytopic_recheck_min_eig_p,
+                "recheck_max_eig_lmi": b.polytopic_recheck_max_eig_lmi,
+                "status": b.polytopic_status, "scope": _scope_doc(b.polytopic_scope),
+            },
+            "sample_period": {
+                "period": b.sample_period, "max_period": b.max_period,
+                "max_period_delay": b.max_period_delay, "scope": _scope_doc(b.sampled_scope),
+            },
+        }
+        roa = {
+            "e_max": b.e_max, "e_max_assumed": b.e_max_assumed, "rho": b.roa_rho,
+            "level": b.roa_level, "guaranteed_error": b.guaranteed_error,
+            "guaranteed_error_tangential": b.guaranteed_error_tangential,
+            "guaranteed_speed": b.guaranteed_speed, "scope": _scope_doc(b.roa_scope or job.scope),
+        }
+    certified = bool(d.certified and job.certificate.verified)
+    doc = {
+        "schema_version": DOCUMENT_VERSION,
+        "problem": _to_dict(job.problem),
+        "source": job.source,
+        "command": job.command,
+        "created": job.created,
+        "quick": job.quick,
+        "bounds": _to_dict(job.bounds),
+        "gains": _to_dict(d.gains),
+        "gain_source": None if d.source is None else str(d.source),
+        "rho": d.rho,
+        "rho_interval": None if d.rho_interval is None else list(d.rho_interval),
+        "verdict": {
+            "certified": certified,
+            "verdict": str(Verdict.CERTIFIED if certified else Verdict.NOT_CERTIFIED),
+            "scope": _scope_doc(job.scope),
+        },
+        "conditions": [_to_dict(r) for r in d.conditions],
+        "margins": {
+            "dissipation": d.dissipation_margin, "dissipation_scaled": d.dissipation_scaled,
+            "robustness": d.robustness, "robustness_min": d.robustness_min,
+            "force_rate": d.force_rate,
+        },
+        "certificate": {"verified": job.certificate.verified, "failures": list(job.certificate.failures)},
+        "simulations": sims,
+        "campaign": campaign,
+        "linearised": linearised,
+        "region_of_attraction": roa,
+        "versions": dict(job.versions),
+        "notes": list(job.notes),
+    }
+    return _to_dict(doc)
+
+
+def _type_schema(tp: Any) -> dict[str, Any]:
+    """JSON Schema of one annotated field type (the subset the job's documents use)."""
+    import types
+    import typing
+
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        inner = _type_schema(args[0]) if len(args) == 1 else {}
+        if "type" in inner:
+            t = inner["type"]
+            types_ = [*(t if isinstance(t, list) else [t])]
+            inner = {**inner, "type": types_ if "null" in types_ else [*types_, "null"]}
+        return inner
+    if isinstance(tp, type) and issubclass(tp, bool):
+        return {"type": "boolean"}
+    if isinstance(tp, type) and issubclass(tp, str):
+        return {"type": "string"}
+    if isinstance(tp, type) and issubclass(tp, int):
+        return {"type": "integer"}
+    if tp is float:
+        return {"type": ["number", "null"]}  # non-finite floats are written as null
+    if origin in (tuple, list) or tp in (tuple, list):
+        return {"type": "array"}
+    if dataclasses.is_dataclass(tp):
+        return _dataclass_schema(tp)
+    return {}
+
+
+def _dataclass_schema(cls: type) -> dict[str, Any]:
+    """JSON Schema of ``to_dict`` of a dataclass: every field required, typed from its annotation."""
+    import typing
+
+    hints = typing.get_type_hints(cls)
+    props = {f.name: _type_schema(hints[f.name]) for f in dataclasses.fields(cls)}
+    return {"type": "object", "properties": props, "required": sorted(props)}
+
+
+def job_document_schema() -> dict[str, Any]:
+    """The JSON Schema (draft 2020-12) of :func:`job_document`, generated from the result types.
+
+    Shipped as ``lyapforce/data/report.schema.json``; a test checks the file is this schema.
+
+    Returns
+    -------
+    dict
+    """
+    num = {"type": ["number", "null"]}
+    scope = _dataclass_schema(Scope)
+    scope["properties"].update(
+        group={"enum": ["theorem", "linearised", "simulation"]},
+        covers_robot={"type": "boolean"},
+        text={"type": "string"},
+    )
+    scope["required"] = sorted(scope["properties"])
+
+    def obj(props: dict[str, Any]) -> dict[str, Any]:
+        return {"type": "object", "properties": props, "required": sorted(props)}
+
+    run = obj({
+        "scenario": {"type": "string"}, "controller": {"type": "string"},
+        "converged": {"type": "boolean"}, "lost_contact": {"type": "boolean"},
+        "metrics": {"anyOf": [_dataclass_schema(SimulationMetrics), {"type": "null"}]},
+        "scope": scope,
+    })
+    campaign = obj({
+        "runs": {"type": "integer"}, "successes": {"type": "integer"}, "success_rate": num,
+        "criteria": {"type": "string"}, "sampled": {"type": "string"}, "peak_force": num,
+        "summary": {"anyOf": [_dataclass_schema(CampaignResultSummary), {"type": "null"}]},
+        "scope": scope,
+    })
+    linearised = obj({
+        "exact_region": obj({
+            "grid_points": {"type": "integer"}, "stable_count": {"type": "integer"},
+            "certified_count": {"type": "integer"}, "certified_share": num,
+            "certified_linear_share": num, "certified_unstable": {"type": "integer"}, "scope": scope,
+        }),
+        "eigenvalue_verdict": obj({
+            "stable": {"type": "boolean"}, "max_real_part": num, "samples": {"type": "integer"},
+            "scope": scope,
+        }),
+        "polytopic": obj({
+            "feasible": {"type": ["boolean", "null"]}, "decay_rate": num, "recheck_min_eig_p": num,
+            "recheck_max_eig_lmi": num, "status": {"type": "string"}, "scope": scope,
+        }),
+        "sample_period": obj({"period": num, "max_period": num, "max_period_delay": num, "scope": scope}),
+    })
+    roa = obj({
+        "e_max": num, "e_max_assumed": {"type": "boolean"}, "rho": num, "level": num,
+        "guaranteed_error": num, "guaranteed_error_tangential": num, "guaranteed_speed": num,
+        "scope": scope,
+    })
+    schema = obj({
+        "schema_version": {"const": DOCUMENT_VERSION},
+        "problem": {"type": "object"},
+        "source": {"type": "string"},
+        "command": {"type": "string"},
+        "created": {"type": "string"},
+        "quick": {"type": "boolean"},
+        "bounds": _dataclass_schema(BoundsSummary),
+        "gains": _dataclass_schema(Gains),
+        "gain_source": {"type": ["string", "null"]},
+        "rho": num,
+        "rho_interval": {"anyOf": [{"type": "array", "items": num, "minItems": 2, "maxItems": 2},
+                                   {"type": "null"}]},
+        "verdict": obj({"certified": {"type": "boolean"},
+                        "verdict": {"enum": [str(v) for v in Verdict]}, "scope": scope}),
+        "conditions": {"type": "array", "items": _dataclass_schema(ConditionRow)},
+        "margins": obj({"dissipation": num, "dissipation_scaled": num, "robustness": num,
+                        "robustness_min": num, "force_rate": num}),
+        "certificate": obj({"verified": {"type": "boolean"},
+                            "failures": {"type": "array", "items": {"type": "string"}}}),
+        "simulations": {"type": "array", "items": run},
+        "campaign": {"anyOf": [campaign, {"type": "null"}]},
+        "linearised": {"anyOf": [linearised, {"type": "null"}]},
+        "region_of_attraction": {"anyOf": [roa, {"type": "null"}]},
+        "versions": {"type": "object", "additionalProperties": {"type": "string"}},
+        "notes": {"type": "array", "items": {"type": "string"}},
+    })
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "lyapforce job result (report.json)",
+        "description": "Written by `lyapforce tune --report DIR` as DIR/report.json; generated by "
+        "lyapforce.job.job_document_schema. Forces in N, lengths in m, inertias in kg, rates in "
+        "1/s. Each verdict carries its scope: what loop, which inertias B, whether B and k may "
+        "vary in time, and how strong the evidence is.",
+        **schema,
+    }
+
+
+#: Where the shipped schema of ``report.json`` lives.
+SCHEMA_PATH = Path(__file__).parent / "data" / "report.schema.json"

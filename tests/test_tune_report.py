@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
 from pypdf import PdfReader
 from typer.testing import CliRunner
 
@@ -47,3 +48,38 @@ def test_report_folder_with_missing_parent_is_a_usage_error(tmp_path):
     result = runner.invoke(app, ["tune", str(POINT), "--report", str(tmp_path / "no" / "such"), "-q"])
     assert result.exit_code == 2
     assert "does not exist" in result.output
+
+
+def test_report_json_is_the_job_result_and_matches_the_shipped_schema(tmp_path):
+    """DIR/report.json: valid against lyapforce/data/report.schema.json (itself the schema the
+    code generates), with the gains tune printed, the verdict's scope and peak forces."""
+    import json
+
+    import jsonschema
+
+    from lyapforce.job import SCHEMA_PATH, job_document_schema
+
+    shipped = json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))
+    assert shipped == json.loads(json.dumps(job_document_schema(), ensure_ascii=False))
+    jsonschema.Draft202012Validator.check_schema(shipped)
+    run = design(load_problem(POINT), show_progress=False)
+    write_tune_report(run, tmp_path / "rep", problem_file=POINT, quiet=True, quick=True)
+    doc = json.loads((tmp_path / "rep" / "report.json").read_text(encoding="utf-8"))
+    jsonschema.validate(doc, shipped, cls=jsonschema.Draft202012Validator)
+    assert doc["gains"] == {"kp": run.gains.kp, "kd": run.gains.kd, "kf": run.gains.kf, "ki": run.gains.ki}
+    assert doc["rho"] == run.rho and doc["verdict"]["certified"] is run.certified
+    assert doc["verdict"]["scope"]["loop"] == "nonlinear" and doc["verdict"]["scope"]["bounds"] == "given"
+    assert doc["linearised"]["polytopic"]["scope"]["covers_robot"] is False
+    assert doc["linearised"]["polytopic"]["scope"]["parameters"] == "frozen"
+    for sim in doc["simulations"]:
+        assert sim["metrics"]["peak_force"] > 0 and sim["scope"]["group"] == "simulation"
+    assert doc["campaign"]["peak_force"] > 0 and doc["campaign"]["scope"]["covers_robot"] is False
+    assert doc["versions"]["lyapforce"]
+    # A document missing a required key, or with a wrong type, is refused by the schema.
+    bad = dict(doc)
+    del bad["verdict"]
+    with pytest.raises(jsonschema.ValidationError, match="verdict"):
+        jsonschema.validate(bad, shipped)
+    bad = {**doc, "simulations": [{**doc["simulations"][0], "converged": "yes"}]}
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(bad, shipped)

@@ -19,7 +19,10 @@ from ..status import BoundsKind, SamplePeriodStatus
 from ..workflow import Design, design
 from ._common import emit_json, guarded, load_problem_arg
 
-__all__ = ["register", "render_tune", "tune_command", "tune_json", "write_tune_report"]
+__all__ = ["register", "render_tune", "tune_command", "tune_json", "write_tune_report", "REPORT_JSON"]
+
+#: File name of the machine-readable job result written beside the HTML and PDF reports.
+REPORT_JSON = "report.json"
 
 
 def _g(v: float) -> str:
@@ -115,7 +118,9 @@ def tune_command(
         False, "--continuous", help="Ignore simulation.sample_period: design for continuous time."
     ),
     report: Path | None = typer.Option(  # noqa: B008 - typer idiom
-        None, "--report", help="Also run the main job and write DIR/report.html and DIR/report.pdf."
+        None, "--report",
+        help="Also run the main job and write DIR/report.html, DIR/report.pdf and DIR/report.json "
+        "(the machine-readable job result; schema: lyapforce/data/report.schema.json).",
     ),
 ) -> None:
     """Design certified gains: maximise the force-loop rate, then the dissipation margin."""
@@ -136,7 +141,9 @@ def tune_command(
     if report is not None:
         files = write_tune_report(run, report, problem_file=problem_file, quiet=quiet)
         # With --json, stdout holds only the JSON document: the paths go to stderr.
-        typer.echo(f"report written to {files.html} and {files.pdf}", err=as_json)
+        typer.echo(
+            f"report written to {files.html}, {files.pdf} and {Path(report) / REPORT_JSON}", err=as_json
+        )
 
 
 def tune_json(run: Design) -> dict:
@@ -197,7 +204,9 @@ def write_tune_report(
     run : Design
         The bounds and design of :func:`lyapforce.workflow.design` (not computed again).
     out_dir : Path
-        Folder for ``report.html`` and ``report.pdf`` (created when missing).
+        Folder for ``report.html``, ``report.pdf`` and ``report.json`` (created when missing);
+        ``report.json`` is :func:`lyapforce.job.job_document`, valid against
+        ``lyapforce/data/report.schema.json``.
     problem_file : Path, optional
         The problem file, for the reproducing command (None: the built-in default).
     quiet : bool
@@ -209,7 +218,9 @@ def write_tune_report(
     -------
     ReportFiles
     """
-    from ..job import run_job
+    import json
+
+    from ..job import job_document, run_job
     from ..report import write_reports
 
     source = "built-in default" if problem_file is None else str(problem_file)
@@ -218,7 +229,10 @@ def write_tune_report(
         run.problem, show_progress=False if quiet else None, quick=quick, source=source, command=command,
         designed=run,
     )
-    return write_reports(job, out_dir)
+    files = write_reports(job, out_dir)
+    doc = json.dumps(job_document(job), indent=2, allow_nan=False, ensure_ascii=False)
+    (Path(out_dir) / REPORT_JSON).write_text(doc + "\n", encoding="utf-8")
+    return files
 
 
 def register(app: typer.Typer) -> None:
