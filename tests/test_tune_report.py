@@ -83,3 +83,20 @@ def test_report_json_is_the_job_result_and_matches_the_shipped_schema(tmp_path):
     bad = {**doc, "simulations": [{**doc["simulations"][0], "converged": "yes"}]}
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate(bad, shipped)
+
+
+def test_tune_headline_states_scope_assumptions_and_the_guaranteed_region():
+    """tune's text output opens with the verdict, what it covers, the assumptions and the
+    region of initial conditions lyapforce.attraction guarantees for the design."""
+    from lyapforce.attraction import region_of_attraction
+
+    result = runner.invoke(app, ["tune", str(POINT), "-q"])
+    assert result.exit_code == 0, result.output
+    head = result.stdout.split("\n\n")[0]
+    assert head.startswith("verdict: CERTIFIED") and "for the bounds given" in head
+    assert "assumptions: contact permanent" in head
+    problem = load_problem(POINT)
+    run = design(problem, show_progress=False)
+    roa = region_of_attraction(run.gains, run.plant, problem.environment, 0.05, task=problem.task)
+    assert f"‖e(0)‖ ≤ {roa.guaranteed_error:.6g} m at rest" in head
+    assert "peak contact forces" in head  # where to get the simulations' evidence

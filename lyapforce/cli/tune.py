@@ -19,7 +19,8 @@ from ..status import BoundsKind, SamplePeriodStatus
 from ..workflow import Design, design
 from ._common import emit_json, guarded, load_problem_arg
 
-__all__ = ["register", "render_tune", "tune_command", "tune_json", "write_tune_report", "REPORT_JSON"]
+__all__ = ["register", "render_tune", "render_headline", "guaranteed_region", "tune_command", "tune_json",
+           "write_tune_report", "REPORT_JSON"]
 
 #: File name of the machine-readable job result written beside the HTML and PDF reports.
 REPORT_JSON = "report.json"
@@ -42,15 +43,84 @@ def _sampled_line(d: Design) -> str:
     return text
 
 
-def render_tune(run: Design) -> str:
+def render_headline(run: Design, roa=None, e_max: float | None = None) -> str:  # noqa: ANN001
+    """The verdict with its scope, the assumptions and the guaranteed region of initial conditions.
+
+    Parameters
+    ----------
+    run : Design
+        The design.
+    roa : RegionOfAttraction, optional
+        :func:`lyapforce.attraction.region_of_attraction` of the design (None: not computed).
+    e_max : float, optional
+        The error radius over which Φ holds, m.
+
+    Returns
+    -------
+    str
+    """
+    from ..status import theorem_scope
+
+    lines = [
+        f"verdict: {'CERTIFIED' if run.certified else 'NOT certified'} — {theorem_scope(run.bounds.kind).describe()}",
+    ]
+    if roa is not None:
+        lines.append(
+            f"  guaranteed region (from V (29), ‖e‖ ≤ e_max = {_g(e_max)} m): ‖e(0)‖ ≤ "
+            f"{_g(roa.guaranteed_error)} m at rest (in the plane ≤ {_g(roa.guaranteed_error_tangential)} m), "
+            f"‖ẋ(0)‖ ≤ {_g(roa.guaranteed_speed)} m/s at zero error"
+        )
+    lines.append(
+        "  assumptions: contact permanent, force integral starting at zero, B varying within the "
+        f"bounds ({run.bounds.kind}), continuous-time theorem"
+        + ("" if run.sample_period is SamplePeriodStatus.CONTINUOUS else f"; sample period: {run.sample_period}")
+    )
+    lines.append(
+        "  simulations: not run by tune; `lyapforce tune … --report DIR` (or `lyapforce simulate`) "
+        "shows peak contact forces, overshoot and contact losses."
+    )
+    return "\n".join(lines)
+
+
+def guaranteed_region(run: Design):  # noqa: ANN201 - RegionOfAttraction or None
+    """The region of attraction of a certified design, or None (not certified, or no ρ window).
+
+    Parameters
+    ----------
+    run : Design
+        The design.
+
+    Returns
+    -------
+    (RegionOfAttraction, float) or None
+        The region and the e_max (m) it was computed for.
+    """
+    import dataclasses
+
+    from ..attraction import region_of_attraction
+    from ..errors import LyapforceError
+    from ..spec import Workspace
+
+    ws = run.problem.workspace
+    e_max = float(next(f.default for f in dataclasses.fields(Workspace) if f.name == "e_max")) if ws is None else float(ws.e_max)
+    try:
+        return region_of_attraction(run.gains, run.plant, run.problem.environment, e_max, task=run.problem.task), e_max
+    except LyapforceError:
+        return None
+
+
+def render_tune(run: Design, region=None) -> str:  # noqa: ANN001
     """Human-readable summary of a tuned :class:`~lyapforce.workflow.Design`.
 
-    Gains, ρ, margins, objective, active limits, the sample-period verdict.
+    The headline (verdict, scope, assumptions, guaranteed region), then gains, ρ, margins,
+    objective, active limits, the sample-period verdict.
 
     Parameters
     ----------
     run : Design
         The design (its gains tuned: ``run.tuned`` is set).
+    region : (RegionOfAttraction, float), optional
+        :func:`guaranteed_region` of the design, for the headline.
 
     Returns
     -------
@@ -61,7 +131,10 @@ def render_tune(run: Design) -> str:
     m = r.check.margins
     lim = r.limits
     kmin, kmax = r.stiffness
+    roa, e_max = region if region is not None else (None, None)
     lines = [
+        render_headline(run, roa, e_max),
+        "",
         f"problem: {run.problem.name}",
         f"bounds ({run.bounds.kind}): λ_M = {_g(b.lambda_max)} kg, Φ = {_g(b.phi)} kg"
         + ("" if b.lambda_min is None else f", λ_m = {_g(b.lambda_min)} kg")
@@ -80,7 +153,8 @@ def render_tune(run: Design) -> str:
         "  (the design's ρ; `lyapforce check` picks ρ by max-min relative slack — give it --rho "
         f"{_g(r.rho)} to reproduce these margins)",
         f"force-loop rate ω = k_I/(1+k_F) = {_g(r.force_rate)} 1/s (largest certified: {_g(r.force_rate_max)} 1/s)",
-        f"worst-case linearised decay rate = {_g(r.decay_rate.rate)} 1/s ({r.decay_rate.samples} samples; {r.decay_rate.note})",
+        f"worst-case linearised decay rate = {_g(r.decay_rate.rate)} 1/s ({r.decay_rate.samples} samples; {r.decay_rate.note}; "
+        "linearised loop, B and k frozen in time: not a rate for the robot)",
         f"dissipation margin μ = {_g(m.dissipation)} (mixed units); scaled μ_s = {_g(m.dissipation_scaled)} N·s/m",
         f"robustness γ* = {_g(m.robustness)} (required >= {_g(r.robustness_required)})",
         "",
@@ -137,7 +211,7 @@ def tune_command(
     if as_json:
         emit_json(tune_json(run))
     else:
-        typer.echo(render_tune(run))
+        typer.echo(render_tune(run, guaranteed_region(run)))
     if report is not None:
         files = write_tune_report(run, report, problem_file=problem_file, quiet=quiet)
         # With --json, stdout holds only the JSON document: the paths go to stderr.
