@@ -26,9 +26,15 @@ Stages of :func:`run_job`:
    (:mod:`lyapforce.polytopic`); the guaranteed region of attraction
    (:mod:`lyapforce.attraction`); the largest sample period (:mod:`lyapforce.sampled`).
 
-Every sub-result is a small frozen dataclass of plain numbers, strings, tuples and
-arrays, so a :class:`JobResult` prints, compares field by field and serialises with
-:func:`lyapforce.spec.to_dict`.
+A :class:`JobResult` holds the library's own result objects — the workflow's
+:class:`~lyapforce.workflow.Design` (bounds, gains, :class:`~lyapforce.conditions.CheckResult`
+and its certificate), each simulation's :class:`~lyapforce.simulate.SimulationSummary`, the
+:class:`~lyapforce.campaign.CampaignResult`, the beyond-the-paper results of
+:mod:`lyapforce.linear`, :mod:`lyapforce.polytopic`, :mod:`lyapforce.attraction` and
+:mod:`lyapforce.sampled` — plus down-sampled traces (:class:`lyapforce.plots.Trace`) and the
+region grid; each carries its :class:`~lyapforce.status.Scope`. It serialises with
+:func:`lyapforce.spec.to_dict`; :func:`job_document` is the ``report.json`` document. The
+report's wording lives in :mod:`lyapforce.report.wording`.
 """
 
 from __future__ import annotations
@@ -41,28 +47,31 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
 from . import __version__
 from ._progress import Progress, progress_bar
-from .attraction import region_of_attraction
-from .campaign import CampaignSummary as CampaignResultSummary
-from .campaign import Uncertainty, run_campaign
+from .attraction import RegionOfAttraction, region_of_attraction
+from .bounds import BoundsResult
+from .campaign import CampaignResult, CampaignSummary, Uncertainty, run_campaign
 from .conditions import (
     CheckResult,
+    ConditionResult,
+    DecayRate,
+    Margins,
     certificate_failures,
     certified_region_grid,
-    jacobi_scaled,
     linearized_decay_rate,
 )
 from .errors import LyapforceError, SpecError
-from .linear import linearized_verdict, region_comparison
-from .polytopic import max_decay_rate
+from .linear import LinearizedVerdict, RegionComparison, linearized_verdict, region_comparison
+from .plots import Trace, trace_of
+from .polytopic import PolytopicCertificate, max_decay_rate
 from .robots import load_robot
-from .sampled import SampledVerdict, max_sample_period
-from .simulate import SimulationMetrics, SimulationResult, simulate, simulation_problem
+from .sampled import SamplePeriodLimit, max_sample_period
+from .simulate import SimulationMetrics, SimulationSummary, simulate, simulation_problem
 from .spec import Gains, PlantBounds, Problem, Workspace, to_dict
 from .status import (
     LINEAR_EXACT_ISOTROPIC,
@@ -73,7 +82,6 @@ from .status import (
     SIMULATED,
     BoundsKind,
     GainSource,
-    SamplePeriodStatus,
     Scope,
     Verdict,
     theorem_scope,
@@ -81,23 +89,16 @@ from .status import (
 from .workflow import Design, ProblemBounds, problem_bounds
 from .workflow import design as design_gains
 
+if TYPE_CHECKING:  # sympy's import is slow; the job imports lyapforce.symbolic when it derives
+    from .symbolic import EquationCheck
+
 T = TypeVar("T")
 
 __all__ = [
-    "Extremum",
-    "BoundsSummary",
-    "EquationRow",
     "DerivationSummary",
-    "ConditionRow",
-    "DesignSummary",
-    "EigenBlock",
-    "CertificateSummary",
-    "Metric",
-    "Trace",
-    "RunSummary",
-    "CampaignSummary",
+    "Run",
     "RegionGrid",
-    "BeyondSummary",
+    "Beyond",
     "JobResult",
     "QUICK",
     "FULL",
@@ -116,103 +117,8 @@ VERSIONED_PACKAGES = ("lyapforce", "cvxpy", "clarabel", "pin", "numpy", "sympy",
 
 # --------------------------------------------------------------------------- sub-results
 @dataclass(frozen=True)
-class Extremum:
-    """Where one bound is attained over the workspace.
-
-    Parameters
-    ----------
-    quantity : str
-        ``"lambda_min"``, ``"lambda_max"`` or ``"phi"``.
-    value : float
-        The bound, kg.
-    x : tuple of float, optional
-        Operational point (m, base frame) where it occurs.
-    q : tuple of float, optional
-        Joint configuration (rad or m) where it occurs.
-    """
-
-    quantity: str
-    value: float
-    x: tuple[float, ...] | None = None
-    q: tuple[float, ...] | None = None
-
-
-@dataclass(frozen=True)
-class BoundsSummary:
-    """Plant bounds of eqs. (28) and (37) and where they occur.
-
-    Parameters
-    ----------
-    lambda_min, lambda_max : float
-        λ_m (may be None for raw bounds without it) and λ_M, kg.
-    phi : float
-        Φ of (28), kg.
-    kind : BoundsKind
-        ``"given"``, ``"sampled estimate"`` or ``"guaranteed"``
-        (:meth:`~lyapforce.status.BoundsKind.describe` says what the certificate rests on).
-    source : str
-        Free text: where the numbers come from.
-    robot : str
-        Robot model name (``""`` for raw bounds).
-    sigma_min_j : float, optional
-        Smallest singular value of J over the workspace, m/rad.
-    samples : int, optional
-        Number of workspace samples.
-    safety_factor : float
-        Factor applied to λ_M and Φ (and 1/factor to λ_m).
-    extrema : tuple of Extremum
-        Where each bound occurs.
-    branches : tuple of dict
-        One entry per inverse-kinematics branch bounded, when the bounds name branches
-        (``lyapforce.bounds``); empty otherwise.
-    """
-
-    lambda_min: float | None
-    lambda_max: float
-    phi: float
-    kind: BoundsKind
-    source: str
-    robot: str = ""
-    sigma_min_j: float | None = None
-    samples: int | None = None
-    safety_factor: float = 1.0
-    extrema: tuple[Extremum, ...] = ()
-    branches: tuple[dict[str, Any], ...] = ()
-
-
-@dataclass(frozen=True)
-class EquationRow:
-    """One row of the errata table: a printed equation of the paper against the derivation.
-
-    Parameters
-    ----------
-    eq : str
-        Equation number, e.g. ``"43"``.
-    agrees : bool
-        Whether the printed form agrees with the derivation.
-    printed, derived : str
-        The two forms, as given by :func:`lyapforce.symbolic.derive`.
-    note : str
-        One-line comment.
-    assumption : str
-        Assumption the step rests on, if any.
-    printed_latex, derived_latex : str
-        The same forms as LaTeX (``""`` when not available).
-    """
-
-    eq: str
-    agrees: bool
-    printed: str
-    derived: str
-    note: str = ""
-    assumption: str = ""
-    printed_latex: str = ""
-    derived_latex: str = ""
-
-
-@dataclass(frozen=True)
 class DerivationSummary:
-    """The symbolic derivation as the report shows it.
+    """The symbolic derivation as LaTeX strings (sympy objects do not serialise).
 
     Parameters
     ----------
@@ -220,284 +126,57 @@ class DerivationSummary:
         ``(eq, LaTeX)`` of each derived condition (41)–(43).
     rho_window : tuple of (str, str, str)
         ``(side, eq, LaTeX)`` of each bound of the ρ window (``side`` is ``"lower"``/``"upper"``).
-    equations : tuple of EquationRow
-        The errata table.
+    equations : tuple of EquationCheck
+        The errata table (:class:`lyapforce.symbolic.EquationCheck`, as derived).
     """
 
     conditions: tuple[tuple[str, str], ...]
     rho_window: tuple[tuple[str, str, str], ...]
-    equations: tuple[EquationRow, ...]
+    equations: tuple[EquationCheck, ...]
 
 
-@dataclass(frozen=True)
-class ConditionRow:
-    """One condition (41)–(43) evaluated at the chosen gains and ρ.
-
-    Parameters
-    ----------
-    eq : str
-        Equation number.
-    holds : bool
-        Whether the strict inequality holds.
-    slack : float
-        lhs − rhs of the inequality written as lhs > rhs (units of the condition).
-    relative_slack : float, optional
-        Slack divided by the magnitude of the right-hand side.
-    """
-
-    eq: str
-    holds: bool
-    slack: float
-    relative_slack: float | None = None
-
-
-@dataclass(frozen=True)
-class DesignSummary:
-    """The gains, the ρ window and the margins.
+@dataclass(frozen=True, eq=False)
+class Run:
+    """One simulation: the library's summary of the run and its down-sampled trace.
 
     Parameters
     ----------
-    gains : Gains
-        The gains of the law (16).
-    origin : str
-        Where the gains came from, as a phrase (:attr:`lyapforce.status.GainSource.origin`).
-    certified : bool
-        The verdict of the numeric certificate.
-    rho : float, optional
-        The ρ used by the certificate, 1/s.
-    rho_interval : tuple of float, optional
-        The open window (ρ_lower, ρ_upper) allowed by (41)–(43); None when empty.
-    conditions : tuple of ConditionRow
-        Slack of each condition at ρ.
-    dissipation_margin : float, optional
-        μ: the smallest eigenvalue of the (38) ẋ/e matrix at ρ (mixed units).
-    dissipation_scaled : float, optional
-        The same in the coordinates (ẋ, ρe), N·s/m.
-    robustness : float, optional
-        γ*: the largest factor by which λ_M and Φ may both grow with the gains certified.
-    robustness_min : float
-        The factor the design was required to reach.
-    decay_rate : float, optional
-        Worst-case decay rate of the linearised closed loop, 1/s (sampled).
-    force_rate : float, optional
-        ω = k_I/(1 + k_F), 1/s: the speed of the force loop in stiff contact.
-    objective : str
-        What ``tune`` maximised, under which constraints.
-    active_limits : tuple of str
-        Gain limits at which the design sits.
-    solver : str
-        Solver name and status.
-    sampled : str
-        The sampled-data verdict at the controller's period T (zero-order hold), or why none
-        was made.
-    source : GainSource, optional
-        Where the gains came from (:class:`lyapforce.status.GainSource`).
-    sample_period_status : SamplePeriodStatus, optional
-        What the design found at T (:class:`lyapforce.status.SamplePeriodStatus`).
-    """
-
-    gains: Gains
-    origin: str
-    certified: bool
-    rho: float | None
-    rho_interval: tuple[float, float] | None
-    conditions: tuple[ConditionRow, ...] = ()
-    dissipation_margin: float | None = None
-    dissipation_scaled: float | None = None
-    robustness: float | None = None
-    robustness_min: float = 1.0
-    decay_rate: float | None = None
-    force_rate: float | None = None
-    objective: str = ""
-    active_limits: tuple[str, ...] = ()
-    solver: str = ""
-    sampled: str = ""
-    source: GainSource | None = None
-    sample_period_status: SamplePeriodStatus | None = None
-
-
-@dataclass(frozen=True)
-class EigenBlock:
-    """Eigenvalues of one certificate matrix.
-
-    Parameters
-    ----------
-    name : str
-        Short label, e.g. ``"P40_xe(λ_M)"``.
-    description : str
-        What the matrix is.
-    eigenvalues : tuple of float
-        Its eigenvalues (``numpy.linalg.eigvalsh``), ascending.
-    positive : bool
-        Whether it passed the positive-definiteness test of the certificate.
-    scaled_min : float, optional
-        The smallest eigenvalue of the Jacobi-scaled matrix ``D^-1/2 M D^-1/2``, D = diag(M),
-        on which the certificate tests positive definiteness (unit-free; None when a diagonal
-        entry is not positive).
-    """
-
-    name: str
-    description: str
-    eigenvalues: tuple[float, ...]
-    positive: bool
-    scaled_min: float | None = None
-
-
-@dataclass(frozen=True)
-class CertificateSummary:
-    """The numeric certificate: ρ and the eigenvalues of P (40) and of the −V̇ bound (38).
-
-    Parameters
-    ----------
-    rho : float, optional
-        The certificate's ρ, 1/s.
-    blocks : tuple of EigenBlock
-        Each matrix checked.
-    sdot_coefficients : tuple of (str, float)
-        The ṡ_n² coefficient k(ρk'_F − k_I) of (36)/(38) at each stiffness, N/(m·s); > 0.
-    verified : bool
-        Whether every block passed (this alone decides "certified").
-    rtol : float
-        Relative eigenvalue tolerance of the check.
-    failures : tuple of str
-        What failed the re-check (empty when verified).
-    """
-
-    rho: float | None
-    blocks: tuple[EigenBlock, ...]
-    verified: bool
-    rtol: float
-    sdot_coefficients: tuple[tuple[str, float], ...] = ()
-    failures: tuple[str, ...] = ()
-
-
-@dataclass(frozen=True)
-class Metric:
-    """A named number with its unit.
-
-    Parameters
-    ----------
-    name : str
-        Label.
-    value : float or bool or None
-        The value (None when not applicable).
-    unit : str
-        Unit, ``""`` when dimensionless.
-    """
-
-    name: str
-    value: float | bool | None
-    unit: str = ""
-
-
-@dataclass(frozen=True)
-class Trace:
-    """Time series of one simulation, as the report plots them.
-
-    Parameters
-    ----------
-    t : ndarray
-        Time, s.
-    force : ndarray
-        Normal contact force nᵀf, N.
-    force_desired : float
-        f_dn, N.
-    normal_error : ndarray
-        nᵀ(x − x∞), m.
-    tangential_error : ndarray
-        ‖(I − nnᵀ)(x − x_d)‖, m.
-    lyapunov : ndarray, optional
-        V(t) of (29), J (NaN where not defined).
-    in_contact : ndarray of bool
-        Whether the end effector presses on the plane.
-    """
-
-    t: np.ndarray
-    force: np.ndarray
-    force_desired: float
-    normal_error: np.ndarray
-    tangential_error: np.ndarray
-    lyapunov: np.ndarray | None
-    in_contact: np.ndarray
-
-
-@dataclass(frozen=True)
-class RunSummary:
-    """One simulation: scenario, controller, metrics and a trace.
-
-    Parameters
-    ----------
-    scenario : str
-        ``"contact"``, ``"unplanned"``, ...
-    controller : str
-        ``"paper"`` (law (16)) or ``"full"`` (law (9)+(11)).
-    converged : bool
-        Whether the run ended within tolerance of x∞ (12) and f_d (13).
-    metrics : tuple of Metric
-        The run's metrics.
+    summary : SimulationSummary
+        :class:`lyapforce.simulate.SimulationSummary` (settings and metrics, peak force included).
     trace : Trace
-        Its time series.
-    outcome : SimulationMetrics, optional
-        The simulation's own metrics (:class:`lyapforce.simulate.SimulationMetrics`): peak
-        force, contact losses and the rest, as the library computed them.
+        Its time series, down-sampled (:func:`lyapforce.plots.trace_of`).
     scope : Scope
         What a simulation shows (:data:`lyapforce.status.SIMULATED`): particular runs, not a proof.
     """
 
-    scenario: str
-    controller: str
-    converged: bool
-    metrics: tuple[Metric, ...]
+    summary: SimulationSummary
     trace: Trace
-    outcome: SimulationMetrics | None = None
     scope: Scope = SIMULATED
+
+    @property
+    def scenario(self) -> str:
+        """``"contact"``, ``"unplanned"`` or ``"setpoint"``."""
+        return str(self.summary.scenario)
+
+    @property
+    def controller(self) -> str:
+        """``"paper"`` (law (16)) or ``"full"`` (law (9)+(11))."""
+        return str(self.summary.controller)
+
+    @property
+    def metrics(self) -> SimulationMetrics:
+        """The run's :class:`~lyapforce.simulate.SimulationMetrics`."""
+        return self.summary.metrics
+
+    @property
+    def converged(self) -> bool:
+        """Whether the run ended within tolerance of x∞ (12) and f_d (13)."""
+        return bool(self.summary.metrics.converged)
 
     @property
     def lost_contact(self) -> bool:
         """Whether the run left the surface after first touching it."""
-        return self.outcome is not None and self.outcome.contact_losses > 0
-
-
-@dataclass(frozen=True)
-class CampaignSummary:
-    """Summary of a campaign of runs over sampled uncertainty.
-
-    Parameters
-    ----------
-    runs : int
-        Number of runs.
-    successes : int
-        Runs meeting the success criteria.
-    criteria : str
-        What counts as success.
-    sampled : str
-        What was sampled.
-    worst : tuple of Metric
-        Worst value of each metric over the runs.
-    seconds : float
-        Wall time, s.
-    peak_force : float, optional
-        Largest normal contact force over every run, N.
-    result : lyapforce.campaign.CampaignSummary, optional
-        The campaign's own summary, as the library computed it.
-    scope : Scope
-        What a campaign shows: sampled runs, not a proof.
-    """
-
-    runs: int
-    successes: int
-    criteria: str
-    sampled: str
-    worst: tuple[Metric, ...]
-    seconds: float
-    peak_force: float | None = None
-    result: CampaignResultSummary | None = None
-    scope: Scope = SIMULATED
-
-    @property
-    def success_rate(self) -> float:
-        """Share of successful runs, in [0, 1]."""
-        return self.successes / self.runs if self.runs else 0.0
+        return self.summary.metrics.contact_losses > 0
 
 
 @dataclass(frozen=True)
@@ -512,16 +191,16 @@ class RegionGrid:
         Grid of k_D, N s/m (log-spaced).
     certified : ndarray of bool, shape (l, m)
         ``certified[i, j]`` for ``(kd[i], kp[j])``.
-    robustness : ndarray, shape (l, m)
-        γ* at each grid point: the factor by which λ_M and Φ may both grow there.
-    robustness_min : float
-        γ_min of the design (the region with γ* >= γ_min is the robustly certified one).
     kf, ki : float
         The fixed k_F and k_I.
     chosen : tuple of float
         The chosen (k_P, k_D).
     limits : tuple of float
         (kp_min, kp_max, kd_min, kd_max) of the problem, drawn as a box.
+    robustness : ndarray, shape (l, m)
+        γ* at each grid point: the factor by which λ_M and Φ may both grow there.
+    robustness_min : float
+        γ_min of the design (the region with γ* >= γ_min is the robustly certified one).
     """
 
     kp: np.ndarray
@@ -535,117 +214,60 @@ class RegionGrid:
     robustness_min: float = 1.0
 
 
-@dataclass(frozen=True)
-class BeyondSummary:
-    """Beyond the paper (issue 7): how conservative (41)–(43) are and what more is certified.
+@dataclass(frozen=True, eq=False)
+class Beyond:
+    """Beyond the paper (issue 7): the finished modules' own results, each with its scope.
 
-    Every number is computed by the finished modules :mod:`lyapforce.linear`,
-    :mod:`lyapforce.polytopic`, :mod:`lyapforce.attraction` and :mod:`lyapforce.sampled`;
-    a part that could not be computed is None and says why in ``notes``.
+    A part that could not be computed is None and says why in ``notes``.
 
     Parameters
     ----------
-    grid_points : int
-        Points of the (k_P, k_D) grid of the region stage (at the chosen k_F, k_I).
-    stable_count : int
-        Grid points where the linearised loop is stable for every B = βI, β <= λ_M,
-        k <= k_max (Routh–Hurwitz on the characteristic polynomial, exact).
-    certified_count, certified_linear_count : int
-        Grid points that (41)–(43) certify with the bounds' Φ, and with Φ = 0.
-    certified_share, certified_linear_share : float
-        The share of the stable points that (41)–(43) certify, with Φ and with Φ = 0, in [0, 1].
-    certified_unstable : int
-        Grid points certified but not stable (0: a certificate proves stability).
-    linearized_stable : bool
-        Eigenvalue verdict on the linearised loop (26)–(27) at the chosen gains, over B within
-        [λ_m, λ_M] and k within [k_min, k_max] (:func:`lyapforce.linear.linearized_verdict`).
-    max_real_part : float
-        Its largest real part of a pole, 1/s (negative when stable).
-    isotropic_exact : bool
-        The closed-form Routh–Hurwitz verdict for B = βI.
-    linearized_samples : int
-        (B, k) pairs whose poles were computed.
-    polytopic_certified : bool, optional
-        The parameter-dependent Lyapunov SDP over the isotropic inertia/stiffness box
-        certifies the chosen gains, re-checked in numpy (:func:`lyapforce.polytopic.max_decay_rate`).
-    polytopic_decay_rate : float, optional
-        The largest certified decay rate α (V̇ <= −2αV), 1/s.
-    polytopic_recheck_min_eig_p : float, optional
-        Re-check: smallest eigenvalue of P over its largest at the worst vertex (> 0).
-    polytopic_recheck_max_eig_lmi : float, optional
-        Re-check: largest eigenvalue of any vertex LMI over its largest magnitude (< 0).
-    polytopic_status : str
-        Solver status and the vertex set / Lyapunov family used.
-    polytopic_region : str
-        What was done about the SDP-certified gain region (:func:`lyapforce.polytopic.polytopic_region`).
+    comparison : RegionComparison
+        Exact (Routh–Hurwitz) against certified on the region's grid
+        (:func:`lyapforce.linear.region_comparison`).
+    linearized : LinearizedVerdict
+        Eigenvalue verdict of the chosen gains over the ranges (:func:`lyapforce.linear.linearized_verdict`).
+    polytopic : PolytopicCertificate, optional
+        The polytopic Lyapunov SDP at its largest decay rate (:func:`lyapforce.polytopic.max_decay_rate`).
+    attraction : RegionOfAttraction, optional
+        Guaranteed initial conditions (:func:`lyapforce.attraction.region_of_attraction`).
     e_max : float
-        Radius of the error ball ``||e|| <= e_max`` over which Φ (28) holds, m.
+        Radius of the error ball ``‖e‖ <= e_max`` over which Φ (28) holds, m.
     e_max_assumed : bool
-        The problem gives raw bounds and no workspace: ``e_max`` is the default of
-        ``workspace.e_max``.
-    roa_rho : float, optional
-        The ρ of the level set of V (29)–(30), 1/s.
-    roa_level : float, optional
-        c* = ½(k_P − ρ²λ_M)e_max², J.
-    guaranteed_error : float, optional
-        Largest ``||e(0)||`` at rest (ẋ(0) = 0) in any direction guaranteed to converge, m,
-        with the force integral of (16) starting at zero.
-    guaranteed_error_tangential : float, optional
-        The same for errors in the plane (nᵀe(0) = 0), m.
-    guaranteed_speed : float, optional
-        Largest ``||ẋ(0)||`` at ``e(0) = 0``, m/s.
+        The problem gives raw bounds and no workspace: ``e_max`` is the default of ``workspace.e_max``.
     sample_period : float
-        The controller's period T of the problem, s (0: continuous).
-    max_period : float, optional
-        Largest T keeping the sampled-data loop (zero-order hold) stable over the isotropic
-        (B, k) grid, s (:func:`lyapforce.sampled.max_sample_period`).
-    max_period_delay : float, optional
-        The same with a one-sample delay, s.
+        The controller's period T, s (0: continuous).
+    period_limit, period_limit_delay : SamplePeriodLimit, optional
+        Largest stable T without and with a one-sample delay (:func:`lyapforce.sampled.max_sample_period`).
+    polytopic_region : str
+        What was done about the SDP-certified gain region.
     notes : tuple of str
         Why a part is missing, and what each part assumes.
     exact_scope, linearized_scope, polytopic_scope, sampled_scope : Scope
-        What the exact region, the eigenvalue verdict, the polytopic SDP and the sampled-data
-        limit cover (all: the linearised loop with B and k frozen in time).
-    roa_scope : Scope, optional
+        What each linearised result covers (all: B and k frozen in time).
+    attraction_scope : Scope
         What the region of attraction covers (the theorem's scope: it comes from V (29)).
     """
 
-    grid_points: int
-    stable_count: int
-    certified_count: int
-    certified_linear_count: int
-    certified_share: float
-    certified_linear_share: float
-    certified_unstable: int
-    linearized_stable: bool
-    max_real_part: float
-    isotropic_exact: bool
-    linearized_samples: int
-    polytopic_certified: bool | None
-    polytopic_decay_rate: float | None
-    polytopic_recheck_min_eig_p: float | None
-    polytopic_recheck_max_eig_lmi: float | None
-    polytopic_status: str
-    polytopic_region: str
+    comparison: RegionComparison
+    linearized: LinearizedVerdict
+    polytopic: PolytopicCertificate | None
+    attraction: RegionOfAttraction | None
     e_max: float
     e_max_assumed: bool
-    roa_rho: float | None
-    roa_level: float | None
-    guaranteed_error: float | None
-    guaranteed_error_tangential: float | None
-    guaranteed_speed: float | None
     sample_period: float
-    max_period: float | None
-    max_period_delay: float | None
+    period_limit: SamplePeriodLimit | None
+    period_limit_delay: SamplePeriodLimit | None
+    polytopic_region: str = ""
     notes: tuple[str, ...] = ()
     exact_scope: Scope = LINEAR_EXACT_ISOTROPIC
     linearized_scope: Scope = LINEAR_SEARCH_ANY_SPD
     polytopic_scope: Scope = POLYTOPIC_ISOTROPIC
     sampled_scope: Scope = SAMPLED_DATA_ISOTROPIC
-    roa_scope: Scope | None = None
+    attraction_scope: Scope = field(default_factory=lambda: theorem_scope(BoundsKind.GIVEN))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class JobResult:
     """Everything a stability report shows, computed by :func:`run_job`.
 
@@ -663,21 +285,24 @@ class JobResult:
         Whether the job ran in quick mode (short simulations, tiny campaign, coarse grid).
     versions : tuple of (str, str)
         Versions of lyapforce and of its solvers and libraries.
-    bounds : BoundsSummary
-        Stage 1.
+    design : Design
+        Stages 1 and 3: the workflow's bounds, gains and check (:class:`lyapforce.workflow.Design`).
     derivation : DerivationSummary
         Stage 2.
-    design : DesignSummary
-        Stage 3.
-    certificate : CertificateSummary
-        Stage 4.
-    runs : tuple of RunSummary
+    decay_rate : DecayRate
+        Worst-case decay rate of the linearised loop over sampled B and k (the tune's, or
+        :func:`lyapforce.conditions.linearized_decay_rate` for given gains).
+    force_rate : float
+        ω = k_I/(1 + k_F), 1/s: the speed of the force loop in stiff contact.
+    certificate_failures : tuple of str
+        Stage 4: what failed the numpy re-check of the certificate (empty: it passed).
+    runs : tuple of Run
         Stage 5: single simulations.
-    campaign : CampaignSummary, optional
-        Stage 5: the campaign.
+    campaign : CampaignResult, optional
+        Stage 5: the campaign (:class:`lyapforce.campaign.CampaignResult`).
     region : RegionGrid, optional
         Stage 6.
-    beyond : BeyondSummary, optional
+    beyond : Beyond, optional
         Stage 7: beyond the paper (issue 7).
     timings : tuple of (str, float)
         Wall time of each stage, s.
@@ -693,22 +318,38 @@ class JobResult:
     created: str
     quick: bool
     versions: tuple[tuple[str, str], ...]
-    bounds: BoundsSummary
+    design: Design
     derivation: DerivationSummary
-    design: DesignSummary
-    certificate: CertificateSummary
-    runs: tuple[RunSummary, ...] = ()
-    campaign: CampaignSummary | None = None
+    decay_rate: DecayRate | None = None
+    force_rate: float | None = None
+    certificate_failures: tuple[str, ...] = ()
+    runs: tuple[Run, ...] = ()
+    campaign: CampaignResult | None = None
     region: RegionGrid | None = None
-    beyond: BeyondSummary | None = None
+    beyond: Beyond | None = None
     timings: tuple[tuple[str, float], ...] = ()
     notes: tuple[str, ...] = field(default=())
     settings: JobSettings | None = None
 
     @property
+    def bounds(self) -> ProblemBounds:
+        """The plant bounds and how they were obtained (:class:`lyapforce.workflow.ProblemBounds`)."""
+        return self.design.bounds
+
+    @property
+    def check(self) -> CheckResult:
+        """The check of the gains: ρ window, conditions, margins, certificate."""
+        return self.design.check
+
+    @property
+    def certified(self) -> bool:
+        """The verdict: the check certifies and the certificate's numpy re-check passed."""
+        return bool(self.design.certified) and not self.certificate_failures
+
+    @property
     def scope(self) -> Scope:
         """What the verdict covers: the paper's theorem for the nonlinear loop under the bounds."""
-        return theorem_scope(BoundsKind(self.bounds.kind))
+        return theorem_scope(BoundsKind(self.design.bounds.kind))
 
 
 # --------------------------------------------------------------------------- settings
@@ -773,29 +414,11 @@ def collect_versions(packages: Sequence[str] = VERSIONED_PACKAGES) -> tuple[tupl
     return tuple(out)
 
 
-def _opt_float(value: Any) -> float | None:
-    if value is None:
-        return None
-    v = float(value)
-    return v if np.isfinite(v) else None
-
-
-def _vec(value: Any) -> tuple[float, ...] | None:
-    if value is None:
-        return None
-    return tuple(float(v) for v in np.ravel(np.asarray(value, dtype=float)))
-
-
 def _timed(timings: list[tuple[str, float]], name: str, fn: Callable[[], T]) -> T:
     t0 = time.perf_counter()
     out = fn()
     timings.append((name, time.perf_counter() - t0))
     return out
-
-
-def _stiffness(problem: Problem) -> tuple[float, float]:
-    env = problem.environment
-    return (float(env.stiffness_min), float(env.stiffness_max))
 
 
 def default_command(source: str | None) -> str:
@@ -816,40 +439,11 @@ def default_command(source: str | None) -> str:
 
 
 # --------------------------------------------------------------------------- stages
-def _extremum(quantity: str, value: float | None, at: Any) -> Extremum | None:
-    if at is None or value is None:
-        return None
-    return Extremum(quantity=quantity, value=float(value), x=_vec(at.x), q=_vec(at.q))
-
-
 def _bounds_stage(problem: Problem, notes: list[str], given: ProblemBounds | None = None) -> ProblemBounds:
     """Stage 1: plant bounds (28), (37) from the workflow (:func:`lyapforce.workflow.problem_bounds`)."""
     bounds = given if given is not None else problem_bounds(problem, show_progress=False)
     notes.extend(f"bounds: {n}" for n in bounds.result.notes)
     return bounds
-
-
-def _bounds_summary(problem: Problem, bounds: ProblemBounds) -> BoundsSummary:
-    """The report's view of the bounds: values, kind, where each extreme occurs."""
-    br, pb = bounds.result, bounds.plant
-    extrema = (
-        _extremum("lambda_min", br.lambda_min, br.lambda_min_at),
-        _extremum("lambda_max", br.lambda_max, br.lambda_max_at),
-        _extremum("phi", br.phi, br.phi_at),
-    )
-    return BoundsSummary(
-        lambda_min=_opt_float(pb.lambda_min),
-        lambda_max=float(pb.lambda_max),
-        phi=float(pb.phi),
-        kind=bounds.kind,
-        source=pb.source,
-        robot="" if problem.bounds is not None else str(br.robot),
-        sigma_min_j=_opt_float(br.sigma_min_J),
-        samples=int(br.samples) or None,
-        safety_factor=float(br.safety_factor),
-        extrema=tuple(e for e in extrema if e is not None),
-        branches=tuple(to_dict(b) for b in (getattr(br, "branches", None) or ())),
-    )
 
 
 def _derivation_stage() -> DerivationSummary:
@@ -864,42 +458,7 @@ def _derivation_stage() -> DerivationSummary:
     for side in ("lower", "upper"):
         for eq, expr in sorted(getattr(d.rho_window, side).items()):
             window.append((side, str(eq), sympy.latex(expr)))
-    rows = tuple(
-        EquationRow(
-            eq=str(e.eq),
-            agrees=bool(e.agrees),
-            printed=str(e.printed),
-            derived=str(e.derived),
-            note=str(e.note),
-            assumption=str(e.assumption),
-            printed_latex=str(e.printed_latex),
-            derived_latex=str(e.derived_latex),
-        )
-        for e in d.equations
-    )
-    return DerivationSummary(conditions=conditions, rho_window=tuple(window), equations=rows)
-
-
-#: What each certificate matrix of :class:`lyapforce.conditions.Certificate` is, by name prefix.
-_BLOCK_DESCRIPTIONS = (
-    ("P40_xe(lambda_max)", "P (40), (ẋ, e) block at the worst-case inertia B = λ_M I (6×6)"),
-    ("P40_xe(lambda_min)", "P (40), (ẋ, e) block at B = λ_m I (6×6)"),
-    ("k*P40_s", "P (40), (s_n, ṡ_n) block times k (2×2)"),
-    ("Q38", "bound of −dV/dt (38), (ẋ, e) block ⊗ I₃ at λ_M and Φ (6×6)"),
-)
-
-
-def _describe_block(name: str) -> str:
-    return next((text for prefix, text in _BLOCK_DESCRIPTIONS if name.startswith(prefix)), "")
-
-
-def _sampled_text(v: SampledVerdict) -> str:
-    delay = " with a one-sample delay" if v.delay else ""
-    state = "stable" if v.stable else "UNSTABLE"
-    return (
-        f"T = {v.sample_period:.4g} s{delay} (zero-order hold): sampled-data loop {state}, "
-        f"spectral radius {v.spectral_radius:.6g} over {v.samples} (B, k) vertices"
-    )
+    return DerivationSummary(conditions=conditions, rho_window=tuple(window), equations=tuple(d.equations))
 
 
 def _design_stage(
@@ -911,145 +470,23 @@ def _design_stage(
     tune --report``); it is used instead of designing again.
     """
     if designed is not None:
-        return designed
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        out = design_gains(problem, bounds=bounds)
-    notes.extend(f"tune: {w.message}" for w in caught)
+        out = designed
+    else:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            out = design_gains(problem, bounds=bounds)
+        notes.extend(f"tune: {w.message}" for w in caught)
+    if out.check.reason:
+        notes.append(f"check: {out.check.reason}")
     return out
 
 
-def _design_summary(problem: Problem, d: Design, notes: list[str]) -> DesignSummary:
-    """The report's view of a :class:`~lyapforce.workflow.Design`: gains, window, slacks, margins."""
-    chk, gains = d.check, d.gains
-    if d.sampled is not None:
-        sampled_text = _sampled_text(d.sampled)
-        st = d.sampled_tune
-        if st is not None and st.rounds > 1:
-            sampled_text += f"; k_F capped at {st.kf_max_used:.4g} to meet it ({st.rounds} designs)"
-    else:
-        sampled_text = d.sample_period.describe()
-    tuned = d.tuned
-    if tuned is None:
-        decay = linearized_decay_rate(gains, d.plant, _stiffness(problem)).rate
-        objective = f"none: the gains were {d.source.origin}, not designed"
-        active: tuple[str, ...] = ()
-        solver = ""
-    else:
-        decay = tuned.decay_rate.rate
-        objective = str(tuned.objective)
-        active = tuple(str(a) for a in tuned.active_limits)
-        st_ = tuned.stats
-        solver = (
-            f"{st_.solver}, status {st_.status}; {st_.solves} SDP solves "
-            f"({st_.inaccurate} inaccurate, {st_.failures} failed) in {st_.wall_time:.2g} s"
-        )
-    if chk.reason:
-        notes.append(f"check: {chk.reason}")
-    conditions = tuple(
-        ConditionRow(eq=str(eq), holds=bool(cr.holds), slack=float(cr.slack), relative_slack=_opt_float(cr.relative_slack))
-        for eq, cr in sorted(chk.conditions.items())
-    )
-    interval = chk.rho_interval
-    return DesignSummary(
-        gains=gains,
-        origin=d.source.origin,
-        certified=bool(chk.certified),
-        rho=_opt_float(chk.rho),
-        rho_interval=None if interval is None else (float(interval[0]), float(interval[1])),
-        conditions=conditions,
-        dissipation_margin=_opt_float(chk.margins.dissipation),
-        dissipation_scaled=_opt_float(chk.margins.dissipation_scaled),
-        robustness=_opt_float(chk.margins.robustness),
-        robustness_min=float(problem.design.robustness_min),
-        decay_rate=_opt_float(decay),
-        force_rate=float(gains.ki / (1.0 + gains.kf)),
-        objective=objective,
-        active_limits=active,
-        solver=solver,
-        sampled=sampled_text,
-        source=d.source,
-        sample_period_status=d.sample_period,
-    )
-
-
-def _certificate_stage(chk: CheckResult) -> CertificateSummary:
-    """Stage 4: the certificate's matrices and eigenvalues; the numpy re-check decides."""
-    cert = chk.certificate
-    failures = tuple(certificate_failures(cert))
-    blocks = []
-    for name, values in cert.eigenvalues.items():
-        scaled = jacobi_scaled(cert.matrices[name])
-        blocks.append(
-            EigenBlock(
-                name=str(name),
-                description=_describe_block(str(name)),
-                eigenvalues=tuple(float(v) for v in np.sort(np.asarray(values, dtype=float))),
-                # The verdict is the certificate's own (certificate_failures), not re-derived here.
-                positive=not any(f.startswith(f"{name} ") for f in failures),
-                scaled_min=None if scaled is None else float(np.linalg.eigvalsh(scaled)[0]),
-            )
-        )
-    return CertificateSummary(
-        rho=float(cert.rho),
-        blocks=tuple(blocks),
-        verified=not failures,
-        rtol=float(cert.rtol),
-        sdot_coefficients=tuple((str(k), float(v)) for k, v in cert.sdot_coefficient.items()),
-        failures=failures,
-    )
-
-
-#: (attribute of lyapforce.simulate.SimulationMetrics, label, unit) shown in reports.
-RUN_METRICS: tuple[tuple[str, str, str], ...] = (
-    ("final_force_error", "final force error", "N"),
-    ("final_tangential_error", "final tangential error", "m"),
-    ("distance_to_equilibrium", "distance to x∞ (12)", "m"),
-    ("peak_force", "peak contact force", "N"),
-    ("force_overshoot", "force overshoot", "N"),
-    ("settling_time", "settling time", "s"),
-    ("contact_losses", "contact losses", ""),
-    ("contact_loss_time", "time out of contact after first contact", "s"),
-    ("max_penetration", "largest penetration", "m"),
-    ("v_nonincreasing", "V non-increasing", ""),
-)
-
-
-def _trace(res: SimulationResult, problem: Problem, points: int) -> Trace:
-    """Down-sample a :class:`lyapforce.simulate.SimulationResult` to what the plots show."""
-    t = np.asarray(res.t, dtype=float)
-    idx = np.unique(np.linspace(0, len(t) - 1, min(points, len(t))).round().astype(int))
-    n = np.asarray(problem.environment.normal, dtype=float)
-    x0 = np.asarray(problem.environment.point, dtype=float)
-    x = np.asarray(res.x, dtype=float)[idx]
-    f = np.asarray(res.f, dtype=float)[idx]
-    x_d = np.asarray(res.x_d, dtype=float)
-    x_d = x_d[idx] if x_d.ndim == 2 else np.broadcast_to(x_d, x.shape)
-    tangential = (x - x_d) - np.outer((x - x_d) @ n, n)
-    V = None if res.V is None else np.asarray(res.V, dtype=float)[idx]
-    return Trace(
-        t=t[idx],
-        force=f @ n,
-        force_desired=float(problem.task.force),
-        normal_error=(x - np.asarray(res.x_inf, dtype=float)) @ n,
-        tangential_error=np.linalg.norm(tangential, axis=1),
-        lyapunov=V,
-        in_contact=(x - x0) @ n > 0.0,
-    )
-
-
-def _run_summary(res: SimulationResult, problem: Problem, points: int) -> RunSummary:
-    m = res.metrics
-    metrics = tuple(Metric(label, getattr(m, attr), unit) for attr, label, unit in RUN_METRICS)
-    s = res.summary
-    return RunSummary(
-        scenario=str(s.scenario),
-        controller=str(s.controller),
-        converged=bool(m.converged),
-        metrics=metrics,
-        trace=_trace(res, problem, points),
-        outcome=m,
-    )
+def _decay_rate(problem: Problem, d: Design) -> DecayRate:
+    """The linearised loop's worst-case decay rate: the tune's, or sampled here for given gains."""
+    if d.tuned is not None:
+        return d.tuned.decay_rate
+    env = problem.environment
+    return linearized_decay_rate(d.gains, d.plant, (float(env.stiffness_min), float(env.stiffness_max)))
 
 
 def _simulation_problem(problem: Problem, notes: list[str]) -> Problem:
@@ -1062,7 +499,7 @@ def _simulation_problem(problem: Problem, notes: list[str]) -> Problem:
 
 def _runs_stage(
     problem: Problem, gains: Gains, rho: float | None, settings: JobSettings, progress: Progress
-) -> tuple[RunSummary, ...]:
+) -> tuple[Run, ...]:
     """Stage 5a: the paper's law against full compensation, and unplanned contact."""
     assert problem.robot is not None  # _simulation_problem supplies one
     robot = load_robot(problem.robot)
@@ -1077,61 +514,24 @@ def _runs_stage(
             robot=robot,
             duration=settings.duration,
         )
-        out.append(_run_summary(res, problem, settings.trace_points))
+        out.append(Run(summary=res.summary, trace=trace_of(res, settings.trace_points)))
         progress.advance()
     return tuple(out)
 
 
-#: (attribute of lyapforce.campaign.CampaignSummary, label, unit) shown in reports.
-CAMPAIGN_METRICS: tuple[tuple[str, str, str], ...] = (
-    ("worst_final_force_error", "final force error", "N"),
-    ("worst_final_force_rel_error", "final relative force error", ""),
-    ("worst_distance_to_equilibrium", "distance to x∞ (12)", "m"),
-    ("worst_final_tangential_error", "final tangential error", "m"),
-    ("worst_force_overshoot", "force overshoot", "N"),
-    ("worst_settling_time", "settling time (runs that settled)", "s"),
-    ("unsettled", "runs that never settled", ""),
-    ("max_contact_losses", "contact losses in one run", ""),
-    ("worst_max_penetration", "largest penetration", "m"),
-    ("diverged", "diverged runs", ""),
-    ("errors", "runs that failed to start", ""),
-)
-
-
-def _campaign_stage(problem: Problem, gains: Gains, rho: float | None, settings: JobSettings) -> CampaignSummary | None:
+def _campaign_stage(problem: Problem, gains: Gains, rho: float | None, settings: JobSettings) -> CampaignResult | None:
     """Stage 5b: a small campaign over sampled uncertainty (:func:`lyapforce.campaign.run_campaign`)."""
     if settings.campaign_runs <= 0:
         return None
-    t0 = time.perf_counter()
-    unc = Uncertainty()
-    res = run_campaign(
+    return run_campaign(
         problem,
         gains,
         runs=settings.campaign_runs,
         rho=rho,
         workers=settings.campaign_workers,
         duration=settings.duration,
-        uncertainty=unc,
+        uncertainty=Uncertainty(),
         show_progress=False,
-    )
-    s = res.summary
-    sampled = (
-        ("stiffness k log-uniform in [k_min, k_max], " if unc.stiffness else "")
-        + f"plane tilt up to {unc.tilt_max_deg:g}°, payload up to {unc.payload_max:g} kg, "
-        f"start offset × [{unc.start_offset_range[0]:g}, {unc.start_offset_range[1]:g}], "
-        f"tangential start offset up to {unc.tangential_offset_max:g} m; "
-        f"scenario {res.scenario!r}, controller {res.controller!r}, {res.workers} worker(s), "
-        f"{res.duration:g} s each"
-    )
-    return CampaignSummary(
-        runs=int(s.runs),
-        successes=int(s.successes),
-        criteria=str(s.criteria),
-        sampled=sampled,
-        worst=tuple(Metric(label, getattr(s, attr), unit) for attr, label, unit in CAMPAIGN_METRICS),
-        seconds=time.perf_counter() - t0,
-        peak_force=max((r.metrics.peak_force for r in res.runs if r.metrics is not None), default=None),
-        result=s,
     )
 
 
@@ -1186,7 +586,7 @@ def _beyond_stage(
     region: RegionGrid,
     settings: JobSettings,
     kind: BoundsKind = BoundsKind.GIVEN,
-) -> BeyondSummary:
+) -> Beyond:
     """Stage 7: beyond the paper (issue 7), each part from its finished module.
 
     1. exact against certified on the region's (k_P, k_D) grid
@@ -1204,30 +604,15 @@ def _beyond_stage(
     if lv.lambda_min_assumed:
         notes.append("linearised verdict: λ_m not given; a fraction of λ_M was assumed.")
 
-    poly_ok: bool | None = None
-    poly_vertices = "isotropic"
-    alpha = min_p = max_lmi = None
-    status = ""
+    pc = None
     try:
         pc = max_decay_rate(gains, pb, env, rtol=settings.decay_rtol)
     except LyapforceError as exc:
         notes.append(f"polytopic SDP: {exc}")
-        status = "failed"
-    else:
-        poly_ok = bool(pc.certified)
-        poly_vertices = str(pc.vertices)
-        alpha = _opt_float(pc.alpha) if pc.certified else None
-        min_p = _opt_float(pc.recheck_min_eig_P) if pc.certified else None
-        max_lmi = _opt_float(pc.recheck_max_eig_lmi) if pc.certified else None
-        status = (
-            f"{pc.solver} {pc.status}; {pc.lyapunov}-dependent P over the {pc.vertices} "
-            f"inertia/stiffness box ({pc.n_constraints} vertex LMIs)"
-        )
 
     ws = problem.workspace
-    assumed = ws is None
     e_max = _raw_e_max() if ws is None else float(ws.e_max)
-    if assumed:
+    if ws is None:
         notes.append(
             f"region of attraction: the problem gives raw bounds and no [workspace]; Φ is taken to "
             f"hold over ‖e‖ ≤ e_max = {e_max:g} m (the default of workspace.e_max)."
@@ -1238,46 +623,28 @@ def _beyond_stage(
     except LyapforceError as exc:
         notes.append(f"region of attraction: {exc}")
 
-    period = float(problem.simulation.sample_period)
-    limits: list[float | None] = []
+    limits: list[SamplePeriodLimit | None] = []
     for delay in (False, True):
         try:
-            limits.append(_opt_float(max_sample_period(gains, pb, env, delay=delay).max_period))
+            limits.append(max_sample_period(gains, pb, env, delay=delay))
         except LyapforceError as exc:
             notes.append(f"largest sample period (delay={delay}): {exc}")
             limits.append(None)
 
-    return BeyondSummary(
-        grid_points=len(rc.kp) * len(rc.kd),
-        stable_count=int(rc.stable_count),
-        certified_count=int(rc.certified_count),
-        certified_linear_count=int(rc.certified_linear_count),
-        certified_share=float(rc.certified_share),
-        certified_linear_share=float(rc.certified_linear_share),
-        certified_unstable=int(rc.certified_unstable),
-        linearized_stable=bool(lv.stable),
-        max_real_part=float(lv.max_real_part),
-        isotropic_exact=bool(lv.isotropic_exact),
-        linearized_samples=int(lv.samples),
-        polytopic_certified=poly_ok,
-        polytopic_decay_rate=alpha,
-        polytopic_recheck_min_eig_p=min_p,
-        polytopic_recheck_max_eig_lmi=max_lmi,
-        polytopic_status=status,
-        polytopic_region=POLYTOPIC_REGION_SKIPPED,
+    return Beyond(
+        comparison=rc,
+        linearized=lv,
+        polytopic=pc,
+        attraction=roa,
         e_max=e_max,
-        e_max_assumed=assumed,
-        roa_rho=None if roa is None else float(roa.rho),
-        roa_level=None if roa is None else float(roa.level),
-        guaranteed_error=None if roa is None else float(roa.guaranteed_error),
-        guaranteed_error_tangential=None if roa is None else float(roa.guaranteed_error_tangential),
-        guaranteed_speed=None if roa is None else float(roa.guaranteed_speed),
-        sample_period=period,
-        max_period=limits[0],
-        max_period_delay=limits[1],
+        e_max_assumed=ws is None,
+        sample_period=float(problem.simulation.sample_period),
+        period_limit=limits[0],
+        period_limit_delay=limits[1],
+        polytopic_region=POLYTOPIC_REGION_SKIPPED,
         notes=tuple(notes),
-        polytopic_scope=POLYTOPIC_ALIGNED if poly_vertices == "aligned" else POLYTOPIC_ISOTROPIC,
-        roa_scope=None if roa is None else theorem_scope(kind),
+        polytopic_scope=POLYTOPIC_ALIGNED if pc is not None and pc.vertices == "aligned" else POLYTOPIC_ISOTROPIC,
+        attraction_scope=theorem_scope(kind),
     )
 
 
@@ -1351,17 +718,17 @@ def run_job(
     with progress_bar(len(STAGES) + 2, "main job", show=show_progress) as bar:
         given_bounds = None if designed is None else designed.bounds
         pbounds = _timed(timings, "bounds", lambda: _bounds_stage(problem, notes, given_bounds))
-        bounds = _bounds_summary(problem, pbounds)
         pb = pbounds.plant
         bar.advance()
         derivation = _timed(timings, "derivation", _derivation_stage)
         bar.advance()
         made = _timed(timings, "design", lambda: _design_stage(problem, pbounds, notes, designed))
-        design = _design_summary(problem, made, notes)
+        decay = _decay_rate(problem, made)
         bar.advance()
-        certificate = _timed(timings, "certificate", lambda: _certificate_stage(made.check))
+        # Stage 4: the certificate's own re-check (lyapforce.conditions) decides "certified".
+        failures = _timed(timings, "certificate", lambda: tuple(certificate_failures(made.check.certificate)))
         bar.advance()
-        if design.certified != certificate.verified:
+        if made.certified == bool(failures):
             notes.append("The check's verdict and the certificate's re-check disagree; the report trusts the re-check.")
         sim_problem = _simulation_problem(problem, notes)
         # The simulations use the workflow's ρ (None when not certified), as `lyapforce simulate`.
@@ -1378,10 +745,10 @@ def run_job(
             timings, "campaign", lambda: _campaign_stage(sim_problem, made.gains, made.rho, settings),
         )
         bar.advance()
-        region = _timed(timings, "region", lambda: _region_stage(problem, pb, design.gains, settings))
+        region = _timed(timings, "region", lambda: _region_stage(problem, pb, made.gains, settings))
         bar.advance()
         beyond = _timed(
-            timings, "beyond", lambda: _beyond_stage(problem, pb, design.gains, region, settings, pbounds.kind)
+            timings, "beyond", lambda: _beyond_stage(problem, pb, made.gains, region, settings, pbounds.kind)
         )
         bar.advance()
     return JobResult(
@@ -1391,10 +758,11 @@ def run_job(
         created=datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         quick=quick,
         versions=collect_versions(),
-        bounds=bounds,
+        design=made,
         derivation=derivation,
-        design=design,
-        certificate=certificate,
+        decay_rate=decay,
+        force_rate=float(made.gains.ki / (1.0 + made.gains.kf)),
+        certificate_failures=failures,
         runs=runs,
         campaign=campaign,
         region=region,
@@ -1424,14 +792,14 @@ def job_document(job: JobResult) -> dict[str, Any]:
     """The machine-readable job result written as ``report.json`` (schema: :func:`job_document_schema`).
 
     Keys: ``schema_version``, ``problem`` (the problem as loaded), ``source``, ``command``,
-    ``created``, ``quick``, ``bounds`` (λ_m, λ_M, Φ in kg, kind, where each extreme occurs, and
-    ``branches`` when the bounds name IK branches), ``gains``, ``rho`` and ``rho_interval`` (1/s),
-    ``verdict`` (``certified``, ``verdict``, ``scope`` — the theorem's), ``conditions``,
-    ``margins``, ``certificate``, ``simulations`` (per run: scenario, controller, converged,
-    lost_contact, the simulation's ``metrics`` including ``peak_force`` in N, ``scope``),
-    ``campaign`` (counts, ``peak_force``, worst metrics, ``scope``; null when none ran),
-    ``linearised`` (each beyond-the-paper result with its ``scope``), ``region_of_attraction``
-    (with the theorem's scope), ``versions``, ``notes``.
+    ``created``, ``quick``, ``bounds`` (:class:`lyapforce.bounds.BoundsResult`: λ_m, λ_M, Φ in
+    kg, kind, where each extreme occurs, and IK ``branches`` when the bounds have them),
+    ``gains``, ``gain_source``, ``rho`` and ``rho_interval`` (1/s), ``verdict`` (``certified``,
+    ``verdict``, ``scope`` — the theorem's), ``conditions``, ``margins``, ``certificate``,
+    ``simulations`` (per run: scenario, controller, converged, lost_contact, the simulation's
+    ``metrics`` including ``peak_force`` in N, ``scope``), ``campaign`` (the campaign's summary,
+    ``peak_force``, ``scope``; null when none ran), ``linearised`` (each beyond-the-paper
+    result with its ``scope``), ``region_of_attraction`` (with its scope), ``versions``, ``notes``.
 
     Parameters
     ----------
@@ -1443,87 +811,82 @@ def job_document(job: JobResult) -> dict[str, Any]:
     dict
         JSON-ready (``json.dumps(..., allow_nan=False)`` works).
     """
-    from .spec import to_dict as _to_dict
-
     d, b, c = job.design, job.beyond, job.campaign
+    chk = d.check
     sims = [
         {
             "scenario": r.scenario,
             "controller": r.controller,
-            "converged": bool(r.converged),
-            "lost_contact": bool(r.lost_contact),
-            "metrics": None if r.outcome is None else _to_dict(r.outcome),
+            "converged": r.converged,
+            "lost_contact": r.lost_contact,
+            "metrics": to_dict(r.metrics),
             "scope": _scope_doc(r.scope),
         }
         for r in job.runs
     ]
     campaign = None
     if c is not None:
+        peaks = [r.metrics.peak_force for r in c.runs if r.metrics is not None]
         campaign = {
-            "runs": c.runs,
-            "successes": c.successes,
-            "success_rate": c.success_rate,
-            "criteria": c.criteria,
-            "sampled": c.sampled,
-            "peak_force": c.peak_force,
-            "summary": None if c.result is None else _to_dict(c.result),
-            "scope": _scope_doc(c.scope),
+            "summary": to_dict(c.summary),
+            "peak_force": max(peaks) if peaks else None,
+            "scope": _scope_doc(SIMULATED),
         }
     linearised = roa = None
     if b is not None:
+        rc, pc = b.comparison, b.polytopic
         linearised = {
             "exact_region": {
-                "grid_points": b.grid_points, "stable_count": b.stable_count,
-                "certified_count": b.certified_count, "certified_share": b.certified_share,
-                "certified_linear_share": b.certified_linear_share,
-                "certified_unstable": b.certified_unstable, "scope": _scope_doc(b.exact_scope),
+                "grid_points": len(rc.kp) * len(rc.kd), "stable_count": rc.stable_count,
+                "certified_count": rc.certified_count, "certified_share": rc.certified_share,
+                "certified_linear_share": rc.certified_linear_share,
+                "certified_unstable": rc.certified_unstable, "scope": _scope_doc(b.exact_scope),
             },
-            "eigenvalue_verdict": {
-                "stable": b.linearized_stable, "max_real_part": b.max_real_part,
-                "samples": b.linearized_samples, "scope": _scope_doc(b.linearized_scope),
-            },
+            "eigenvalue_verdict": {**to_dict(b.linearized), "scope": _scope_doc(b.linearized_scope)},
             "polytopic": {
-                "feasible": b.polytopic_certified, "decay_rate": b.polytopic_decay_rate,
-                "recheck_min_eig_p": b.polytopic_recheck_min_eig_p,
-                "recheck_max_eig_lmi": b.polytopic_recheck_max_eig_lmi,
-                "status": b.polytopic_status, "scope": _scope_doc(b.polytopic_scope),
+                "feasible": None if pc is None else pc.certified,
+                "decay_rate": None if pc is None or not pc.certified else pc.alpha,
+                "vertices": None if pc is None else pc.vertices,
+                "status": None if pc is None else pc.status,
+                "scope": _scope_doc(b.polytopic_scope),
             },
             "sample_period": {
-                "period": b.sample_period, "max_period": b.max_period,
-                "max_period_delay": b.max_period_delay, "scope": _scope_doc(b.sampled_scope),
+                "period": b.sample_period,
+                "max_period": None if b.period_limit is None else b.period_limit.max_period,
+                "max_period_delay": None if b.period_limit_delay is None else b.period_limit_delay.max_period,
+                "scope": _scope_doc(b.sampled_scope),
             },
         }
+        a = b.attraction
         roa = {
-            "e_max": b.e_max, "e_max_assumed": b.e_max_assumed, "rho": b.roa_rho,
-            "level": b.roa_level, "guaranteed_error": b.guaranteed_error,
-            "guaranteed_error_tangential": b.guaranteed_error_tangential,
-            "guaranteed_speed": b.guaranteed_speed, "scope": _scope_doc(b.roa_scope or job.scope),
+            "e_max": b.e_max, "e_max_assumed": b.e_max_assumed,
+            "region": None if a is None else {
+                k: v for k, v in to_dict(a).items()
+                if k in ("rho", "level", "guaranteed_error", "guaranteed_error_tangential", "guaranteed_speed")
+            },
+            "scope": _scope_doc(b.attraction_scope),
         }
-    certified = bool(d.certified and job.certificate.verified)
     doc = {
         "schema_version": DOCUMENT_VERSION,
-        "problem": _to_dict(job.problem),
+        "problem": to_dict(job.problem),
         "source": job.source,
         "command": job.command,
         "created": job.created,
         "quick": job.quick,
-        "bounds": _to_dict(job.bounds),
-        "gains": _to_dict(d.gains),
-        "gain_source": None if d.source is None else str(d.source),
+        "bounds": to_dict(d.bounds.result),
+        "gains": to_dict(d.gains),
+        "gain_source": str(d.source),
         "rho": d.rho,
-        "rho_interval": None if d.rho_interval is None else list(d.rho_interval),
+        "rho_interval": None if chk.rho_interval is None else list(chk.rho_interval),
         "verdict": {
-            "certified": certified,
-            "verdict": str(Verdict.CERTIFIED if certified else Verdict.NOT_CERTIFIED),
+            "certified": job.certified,
+            "verdict": str(Verdict.CERTIFIED if job.certified else Verdict.NOT_CERTIFIED),
             "scope": _scope_doc(job.scope),
         },
-        "conditions": [_to_dict(r) for r in d.conditions],
-        "margins": {
-            "dissipation": d.dissipation_margin, "dissipation_scaled": d.dissipation_scaled,
-            "robustness": d.robustness, "robustness_min": d.robustness_min,
-            "force_rate": d.force_rate,
-        },
-        "certificate": {"verified": job.certificate.verified, "failures": list(job.certificate.failures)},
+        "conditions": {str(eq): to_dict(c) for eq, c in chk.conditions.items()},
+        "margins": {**to_dict(chk.margins), "robustness_min": float(job.problem.design.robustness_min),
+                    "force_rate": job.force_rate},
+        "certificate": {"verified": not job.certificate_failures, "failures": list(job.certificate_failures)},
         "simulations": sims,
         "campaign": campaign,
         "linearised": linearised,
@@ -1531,7 +894,7 @@ def job_document(job: JobResult) -> dict[str, Any]:
         "versions": dict(job.versions),
         "notes": list(job.notes),
     }
-    return _to_dict(doc)
+    return to_dict(doc)
 
 
 def _type_schema(tp: Any) -> dict[str, Any]:
@@ -1572,6 +935,14 @@ def _dataclass_schema(cls: type) -> dict[str, Any]:
     return {"type": "object", "properties": props, "required": sorted(props)}
 
 
+def _with_scope(schema: dict[str, Any], scope: dict[str, Any] | None, **extra: Any) -> dict[str, Any]:
+    """``schema`` (an object) with a required ``scope`` (when given) and further properties."""
+    props = dict(schema["properties"], **extra)
+    if scope is not None:
+        props["scope"] = scope
+    return {"type": "object", "properties": props, "required": sorted(props)}
+
+
 def job_document_schema() -> dict[str, Any]:
     """The JSON Schema (draft 2020-12) of :func:`job_document`, generated from the result types.
 
@@ -1596,36 +967,27 @@ def job_document_schema() -> dict[str, Any]:
     run = obj({
         "scenario": {"type": "string"}, "controller": {"type": "string"},
         "converged": {"type": "boolean"}, "lost_contact": {"type": "boolean"},
-        "metrics": {"anyOf": [_dataclass_schema(SimulationMetrics), {"type": "null"}]},
-        "scope": scope,
+        "metrics": _dataclass_schema(SimulationMetrics), "scope": scope,
     })
-    campaign = obj({
-        "runs": {"type": "integer"}, "successes": {"type": "integer"}, "success_rate": num,
-        "criteria": {"type": "string"}, "sampled": {"type": "string"}, "peak_force": num,
-        "summary": {"anyOf": [_dataclass_schema(CampaignResultSummary), {"type": "null"}]},
-        "scope": scope,
-    })
+    campaign = obj({"summary": _dataclass_schema(CampaignSummary), "peak_force": num, "scope": scope})
     linearised = obj({
         "exact_region": obj({
             "grid_points": {"type": "integer"}, "stable_count": {"type": "integer"},
             "certified_count": {"type": "integer"}, "certified_share": num,
             "certified_linear_share": num, "certified_unstable": {"type": "integer"}, "scope": scope,
         }),
-        "eigenvalue_verdict": obj({
-            "stable": {"type": "boolean"}, "max_real_part": num, "samples": {"type": "integer"},
-            "scope": scope,
-        }),
+        "eigenvalue_verdict": _with_scope(_dataclass_schema(LinearizedVerdict), scope),
         "polytopic": obj({
-            "feasible": {"type": ["boolean", "null"]}, "decay_rate": num, "recheck_min_eig_p": num,
-            "recheck_max_eig_lmi": num, "status": {"type": "string"}, "scope": scope,
+            "feasible": {"type": ["boolean", "null"]}, "decay_rate": num,
+            "vertices": {"type": ["string", "null"]}, "status": {"type": ["string", "null"]},
+            "scope": scope,
         }),
         "sample_period": obj({"period": num, "max_period": num, "max_period_delay": num, "scope": scope}),
     })
-    roa = obj({
-        "e_max": num, "e_max_assumed": {"type": "boolean"}, "rho": num, "level": num,
-        "guaranteed_error": num, "guaranteed_error_tangential": num, "guaranteed_speed": num,
-        "scope": scope,
-    })
+    region = obj({"rho": num, "level": num, "guaranteed_error": num,
+                  "guaranteed_error_tangential": num, "guaranteed_speed": num})
+    roa = obj({"e_max": num, "e_max_assumed": {"type": "boolean"},
+               "region": {"anyOf": [region, {"type": "null"}]}, "scope": scope})
     schema = obj({
         "schema_version": {"const": DOCUMENT_VERSION},
         "problem": {"type": "object"},
@@ -1633,17 +995,16 @@ def job_document_schema() -> dict[str, Any]:
         "command": {"type": "string"},
         "created": {"type": "string"},
         "quick": {"type": "boolean"},
-        "bounds": _dataclass_schema(BoundsSummary),
+        "bounds": _dataclass_schema(BoundsResult),
         "gains": _dataclass_schema(Gains),
-        "gain_source": {"type": ["string", "null"]},
+        "gain_source": {"enum": [str(v) for v in GainSource]},
         "rho": num,
         "rho_interval": {"anyOf": [{"type": "array", "items": num, "minItems": 2, "maxItems": 2},
                                    {"type": "null"}]},
         "verdict": obj({"certified": {"type": "boolean"},
                         "verdict": {"enum": [str(v) for v in Verdict]}, "scope": scope}),
-        "conditions": {"type": "array", "items": _dataclass_schema(ConditionRow)},
-        "margins": obj({"dissipation": num, "dissipation_scaled": num, "robustness": num,
-                        "robustness_min": num, "force_rate": num}),
+        "conditions": {"type": "object", "additionalProperties": _dataclass_schema(ConditionResult)},
+        "margins": _with_scope(_dataclass_schema(Margins), None, robustness_min=num, force_rate=num),
         "certificate": obj({"verified": {"type": "boolean"},
                             "failures": {"type": "array", "items": {"type": "string"}}}),
         "simulations": {"type": "array", "items": run},

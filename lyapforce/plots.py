@@ -8,6 +8,8 @@ in tests.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +22,15 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from .errors import SpecError  # noqa: E402
 
-__all__ = ["save_figure", "plot_simulation", "plot_campaign", "plot_certified_region"]
+__all__ = [
+    "Trace",
+    "trace_of",
+    "simulation_figure",
+    "save_figure",
+    "plot_simulation",
+    "plot_campaign",
+    "plot_certified_region",
+]
 
 #: File suffixes :func:`save_figure` accepts.
 FIGURE_SUFFIXES = (".png", ".svg")
@@ -64,14 +74,193 @@ def _finish(fig: Figure, path: str | Path | None) -> Figure:
     return fig
 
 
-def plot_simulation(result: Any, path: str | Path | None = None, *, title: str | None = None) -> Figure:
-    """Five stacked panels of one run (:class:`lyapforce.simulate.SimulationResult`).
+@dataclass(frozen=True, eq=False)
+class Trace:
+    """The time series of one run that a simulation figure draws (down-sampled when asked).
 
-    1. normal contact force ``n^T f`` against ``f_dn`` (and the measurement when it differs);
-    2. normal position error ``n^T (x_inf - x)`` with ``x_inf`` of eq. (12), mm;
-    3. tangential position error ``||(I - n n^T)(x_d - x)||``, mm (goes to 0);
-    4. the Lyapunov function V(t) of eqs. (29)-(30) (log scale; absent without ρ);
-    5. contact state: penetration ``n^T (x - x0)``, mm, with free-space intervals shaded.
+    Parameters
+    ----------
+    t : ndarray
+        Time, s.
+    force : ndarray
+        Normal contact force nᵀf, N.
+    force_desired : float
+        f_dn, N.
+    normal_error : ndarray
+        nᵀ(x − x∞), m (x∞ of (12)).
+    tangential_error : ndarray
+        ‖(I − nnᵀ)(x − x_d)‖, m.
+    lyapunov : ndarray, optional
+        V(t) of (29)–(30), J (None without a certificate ρ).
+    in_contact : ndarray of bool
+        Whether the end effector presses on the plane (penetration > 0).
+    penetration : ndarray, optional
+        nᵀ(x − x0), m.
+    force_measured : ndarray, optional
+        The controller's force measurement nᵀf_measured, N, when it differs from the true force.
+    controller : str
+        ``"paper"`` or ``"full"`` (colour and legend).
+    rho : float, optional
+        The ρ of V, 1/s.
+    divergence : str, optional
+        Why the run was stopped, with ``divergence_time``.
+    divergence_time : float, optional
+        When, s.
+    """
+
+    t: np.ndarray
+    force: np.ndarray
+    force_desired: float
+    normal_error: np.ndarray
+    tangential_error: np.ndarray
+    lyapunov: np.ndarray | None
+    in_contact: np.ndarray
+    penetration: np.ndarray | None = None
+    force_measured: np.ndarray | None = None
+    controller: str = "paper"
+    rho: float | None = None
+    divergence: str | None = None
+    divergence_time: float | None = None
+
+
+def trace_of(result: Any, points: int | None = None) -> Trace:
+    """The :class:`Trace` of a :class:`lyapforce.simulate.SimulationResult`.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The run.
+    points : int, optional
+        Keep about this many evenly spaced samples (default: all).
+
+    Returns
+    -------
+    Trace
+    """
+    s = result.summary
+    t = np.asarray(result.t, dtype=float)
+    idx = np.arange(len(t)) if points is None else np.unique(
+        np.linspace(0, len(t) - 1, min(int(points), len(t))).round().astype(int)
+    )
+    n = np.asarray(s.normal, dtype=float)
+    x0 = np.asarray(s.point, dtype=float)
+    x = np.asarray(result.x, dtype=float)[idx]
+    f = np.asarray(result.f, dtype=float)[idx]
+    fm = np.asarray(result.f_measured, dtype=float)[idx]
+    x_d = np.asarray(result.x_d, dtype=float)
+    x_d = x_d[idx] if x_d.ndim == 2 else np.broadcast_to(x_d, x.shape)
+    tangential = (x - x_d) - np.outer((x - x_d) @ n, n)
+    delta = x @ n - float(n @ x0)
+    m = s.metrics
+    return Trace(
+        t=t[idx],
+        force=f @ n,
+        force_desired=float(np.asarray(s.f_d, dtype=float) @ n),
+        normal_error=(x - np.asarray(result.x_inf, dtype=float)) @ n,
+        tangential_error=np.linalg.norm(tangential, axis=1),
+        lyapunov=None if result.V is None else np.asarray(result.V, dtype=float)[idx],
+        in_contact=delta > 0.0,
+        penetration=delta,
+        force_measured=None if np.allclose(fm, f) else fm @ n,
+        controller=str(s.controller),
+        rho=s.rho,
+        divergence=m.divergence_reason if m.diverged else None,
+        divergence_time=m.divergence_time if m.diverged else None,
+    )
+
+
+_CONTROLLER_LABEL = {"paper": "paper law (16)", "full": "full compensation (9)+(11)"}
+_COLORS = {"paper": "#1f5fa8", "full": "#d1731a"}
+
+
+def simulation_figure(traces: Sequence[Trace], *, title: str = "") -> Figure:
+    """Five stacked panels of one or more runs overlaid (the one simulation figure).
+
+    1. normal contact force ``nᵀf`` against ``f_dn`` (and the measurement when it differs);
+    2. normal position error ``nᵀ(x − x∞)`` with x∞ of eq. (12), mm;
+    3. tangential position error ``‖(I − nnᵀ)(x − x_d)‖``, mm (goes to 0);
+    4. the Lyapunov function V(t) of eqs. (29)–(30) (log scale; absent without ρ);
+    5. penetration ``nᵀ(x − x0)``, mm, with free-space intervals shaded (one run) — the contact state.
+
+    Used by ``lyapforce simulate --plot`` (:func:`plot_simulation`) and by the report.
+
+    Parameters
+    ----------
+    traces : sequence of Trace
+        Runs to overlay (e.g. the paper's law and full compensation in one scenario).
+    title : str
+        Figure title (lyapforce's text, not user input).
+
+    Returns
+    -------
+    Figure
+    """
+    fig = Figure(figsize=(7.0, 7.5), layout="constrained")
+    axes = fig.subplots(5, 1, sharex=True, height_ratios=[3, 3, 3, 3, 2])
+    ax_f, ax_n, ax_t, ax_v, ax_c = axes
+    fd = None
+    has_v = False
+    for i, tr in enumerate(traces):
+        color = _COLORS.get(tr.controller, f"C{i}")
+        label = _CONTROLLER_LABEL.get(tr.controller, tr.controller)
+        if tr.force_measured is not None:
+            ax_f.plot(tr.t, tr.force_measured, color="0.7", lw=0.8, label="measured")
+        ax_f.plot(tr.t, tr.force, color=color, lw=1.3, label=label)
+        ax_n.plot(tr.t, 1e3 * np.asarray(tr.normal_error), color=color, lw=1.3)
+        ax_t.plot(tr.t, 1e3 * np.asarray(tr.tangential_error), color=color, lw=1.3)
+        if tr.lyapunov is not None:
+            v = np.asarray(tr.lyapunov, dtype=float)
+            if np.any(np.isfinite(v) & (v > 0)):
+                has_v = True
+                floor = 1e-12 * np.nanmax(v)
+                ax_v.semilogy(tr.t, np.where(v > floor, v, np.nan), color=color, lw=1.3)
+        if tr.penetration is not None:
+            ax_c.plot(tr.t, 1e3 * np.asarray(tr.penetration), color=color, lw=1.2)
+        else:
+            contact = np.asarray(tr.in_contact, dtype=float)
+            ax_c.step(tr.t, contact * 0.8 + 0.1 + 0.04 * i, where="post", color=color, lw=1.2)
+        if tr.divergence_time is not None:
+            for a in axes:
+                a.axvline(tr.divergence_time, color="C3", lw=1.0)
+            ax_f.set_title(f"diverged at t = {tr.divergence_time:.3g} s: {tr.divergence}",
+                           color="C3", fontsize="small")
+        fd = tr.force_desired
+    if len(traces) == 1 and traces[0].penetration is not None:
+        free = ~np.asarray(traces[0].in_contact, dtype=bool)
+        if free.any():
+            ax_c.fill_between(traces[0].t, 0, 1, where=free, color="0.85",
+                              transform=ax_c.get_xaxis_transform(), label="free space", step="post")
+            ax_c.legend(loc="best", fontsize=8, frameon=False)
+    if fd is not None:
+        ax_f.axhline(fd, color="0.3", ls="--", lw=0.9, label="$f_{dn}$")
+    ax_f.set_ylabel("normal force (N)")
+    ax_n.set_ylabel("$n^T(x - x_\\infty)$ (mm)")
+    ax_t.set_ylabel("tangential\nerror (mm)")
+    ax_v.set_ylabel("V (J)")
+    if not has_v:
+        ax_v.text(0.5, 0.5, "V(t) not computed (no certificate ρ)", ha="center", va="center",
+                  transform=ax_v.transAxes)
+    rhos = {tr.rho for tr in traces if tr.rho is not None}
+    if has_v and len(rhos) == 1:
+        ax_v.set_title(f"Lyapunov function (29)-(30), ρ = {rhos.pop():.3g} 1/s", fontsize="small")
+    if any(tr.penetration is not None for tr in traces):
+        ax_c.axhline(0.0, color="0.5", lw=0.8)
+        ax_c.set_ylabel("penetration\n(mm)")
+    else:
+        ax_c.set_ylabel("contact")
+        ax_c.set_yticks([0.1, 0.9], ["off", "on"])
+        ax_c.set_ylim(-0.1, 1.1)
+    ax_c.set_xlabel("t (s)")
+    ax_f.legend(loc="best", fontsize=8, frameon=False)
+    for ax in axes:
+        ax.grid(True, lw=0.4, alpha=0.6)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def plot_simulation(result: Any, path: str | Path | None = None, *, title: str | None = None) -> Figure:
+    """The simulation figure (:func:`simulation_figure`) of one run (``lyapforce simulate --plot``).
 
     Parameters
     ----------
@@ -87,62 +276,12 @@ def plot_simulation(result: Any, path: str | Path | None = None, *, title: str |
     Figure
     """
     s = result.summary
-    t = result.t
-    n = np.asarray(s.normal)
-    x0 = np.asarray(s.point)
-    f_dn = float(np.asarray(s.f_d) @ n)
-    fn = result.f @ n
-    nn = np.outer(n, n)
-    e = np.asarray(result.x_inf) - result.x
-    tangential = np.linalg.norm((result.x_d - result.x) @ (np.eye(3) - nn), axis=1)
-    delta = result.x @ n - float(n @ x0)
-    fig = Figure(figsize=(8.0, 9.0), layout="constrained")
-    axes = fig.subplots(5, 1, sharex=True)
-    ax = axes[0]
-    if not np.allclose(result.f_measured, result.f):
-        ax.plot(t, result.f_measured @ n, color="0.7", lw=0.8, label="measured")
-    ax.plot(t, fn, color="C0", label="$n^T f$")
-    ax.axhline(f_dn, color="C3", ls="--", lw=1.0, label="$f_{dn}$")
-    ax.set_ylabel("normal force, N")
-    ax.legend(loc="best", fontsize="small")
-    axes[1].plot(t, 1e3 * (e @ n), color="C1")
-    axes[1].axhline(0.0, color="0.5", lw=0.8)
-    axes[1].set_ylabel("$n^T(x_\\infty - x)$, mm")
-    axes[2].plot(t, 1e3 * tangential, color="C2")
-    axes[2].set_ylabel("tangential error, mm")
-    ax = axes[3]
-    if result.V is not None:
-        V = np.where(result.V > 0, result.V, np.nan)
-        ax.semilogy(t, V, color="C4")
-        ax.set_ylabel("V(t), J")
-        if s.rho is not None:
-            ax.set_title(f"Lyapunov function (29)-(30), ρ = {s.rho:.3g} 1/s", fontsize="small")
-    else:
-        ax.text(0.5, 0.5, "V(t) not computed (no certificate ρ)", ha="center", va="center",
-                transform=ax.transAxes)
-        ax.set_ylabel("V(t)")
-    ax = axes[4]
-    ax.plot(t, 1e3 * delta, color="C5")
-    ax.axhline(0.0, color="0.5", lw=0.8)
-    free = delta <= 0
-    if free.any():
-        ax.fill_between(t, 0, 1, where=free, color="0.85", transform=ax.get_xaxis_transform(),
-                        label="free space", step="post")
-        ax.legend(loc="best", fontsize="small")
-    ax.set_ylabel("penetration, mm")
-    ax.set_xlabel("t, s")
-    m = s.metrics
-    if m.diverged:
-        for a in axes:
-            a.axvline(m.divergence_time, color="C3", lw=1.0)
-        axes[0].set_title(f"diverged at t = {m.divergence_time:.3g} s: {m.divergence_reason}",
-                          color="C3", fontsize="small")
     g = s.gains
-    fig.suptitle(
-        title
+    fig = simulation_figure(
+        [trace_of(result)],
+        title=title
         or f"{s.scenario} scenario, {s.controller} controller, {s.robot}: "
         f"k_P={g.kp:g}, k_D={g.kd:g}, k_F={g.kf:g}, k_I={g.ki:g}; k={s.stiffness:g} N/m",
-        fontsize="medium",
     )
     return _finish(fig, path)
 

@@ -59,47 +59,57 @@ def test_result_is_json_serialisable(job: JobResult):
     text = json.dumps(to_dict(job), allow_nan=False)
     back = json.loads(text)
     assert back["problem"]["name"] == "point-mass"
-    assert set(back) >= {"bounds", "derivation", "design", "certificate", "runs", "campaign", "region", "beyond"}
+    assert set(back) >= {"derivation", "design", "certificate_failures", "runs", "campaign", "region", "beyond"}
+    # The job holds the library's objects: the design carries the bounds and the check.
+    assert {"bounds", "check", "gains", "rho"} <= set(back["design"])
+    assert {"plant", "kind", "result"} <= set(back["design"]["bounds"])
 
 
 def test_bounds_are_the_problem_s(job: JobResult):
     b = load_problem(POINT_MASS).bounds
-    assert (job.bounds.lambda_min, job.bounds.lambda_max, job.bounds.phi) == (b.lambda_min, b.lambda_max, b.phi)
+    pb = job.bounds.plant
+    assert (pb.lambda_min, pb.lambda_max, pb.phi) == (b.lambda_min, b.lambda_max, b.phi)
     assert job.bounds.kind is BoundsKind.GIVEN and job.bounds.kind == "given"
-    assert job.bounds.source == "analytic point model"
+    assert pb.source == "analytic point model"
 
 
 def test_tuned_gains_are_certified_within_limits_and_window(job: JobResult):
+    from lyapforce.report.wording import design_texts
+    from lyapforce.status import SamplePeriodStatus
+
     d, lim = job.design, job.problem.limits
-    assert d.certified and job.certificate.verified
+    chk = d.check
+    assert d.certified and job.certified and not job.certificate_failures
     assert lim.contains(d.gains)
     g = d.gains
-    lo, hi = _window(g.kp, g.kd, g.kf, g.ki, job.bounds.lambda_max, job.bounds.phi)
-    assert d.rho_interval is not None
-    assert d.rho_interval[0] == pytest.approx(lo, rel=REL_TOL)
-    assert d.rho_interval[1] == pytest.approx(hi, rel=REL_TOL)
+    lo, hi = _window(g.kp, g.kd, g.kf, g.ki, job.bounds.plant.lambda_max, job.bounds.plant.phi)
+    assert chk.rho_interval is not None
+    assert chk.rho_interval[0] == pytest.approx(lo, rel=REL_TOL)
+    assert chk.rho_interval[1] == pytest.approx(hi, rel=REL_TOL)
     assert lo < d.rho < hi
-    assert {c.eq for c in d.conditions} == {"41", "42", "43"}
-    assert all(c.holds and c.slack > 0 for c in d.conditions)
-    assert d.robustness >= job.problem.design.robustness_min
-    assert d.force_rate == pytest.approx(g.ki / (1 + g.kf), rel=REL_TOL)
+    assert set(chk.conditions) == {"41", "42", "43"}
+    assert all(c.holds and c.slack > 0 for c in chk.conditions.values())
+    assert chk.margins.robustness >= job.problem.design.robustness_min
+    assert job.force_rate == pytest.approx(g.ki / (1 + g.kf), rel=REL_TOL)
     # Designed like `lyapforce tune`: the 1 kHz controller period is a constraint.
-    assert "sampled-data loop stable" in d.sampled
+    assert d.sample_period in (SamplePeriodStatus.MET, SamplePeriodStatus.MET_KF_CAPPED)
+    assert "sampled-data loop stable" in design_texts(job)["sampled"]
 
 
 def test_certificate_eigenvalues_match_numpy(job: JobResult):
     """The (ẋ, e) block of P (40) at B = λ_M I, built here, has the reported eigenvalues."""
-    g, rho, lM = job.design.gains, job.certificate.rho, job.bounds.lambda_max
+    cert = job.check.certificate
+    g, rho, lM = job.design.gains, cert.rho, job.bounds.plant.lambda_max
     eye = np.eye(3)
     P = np.block([[lM * eye, -rho * lM * eye], [-rho * lM * eye, g.kp * eye]])
-    block = next(b for b in job.certificate.blocks if b.name.startswith("P40_xe(lambda_max)"))
-    np.testing.assert_allclose(block.eigenvalues, np.linalg.eigvalsh(P), rtol=REL_TOL)
+    name = next(n for n in cert.eigenvalues if n.startswith("P40_xe(lambda_max)"))
+    np.testing.assert_allclose(np.sort(cert.eigenvalues[name]), np.linalg.eigvalsh(P), rtol=REL_TOL)
     d = np.sqrt(np.diag(P))
-    assert block.scaled_min == pytest.approx(np.linalg.eigvalsh(P / np.outer(d, d))[0], rel=REL_TOL)
-    assert all(b.scaled_min >= job.certificate.rtol for b in job.certificate.blocks)
-    assert all(b.positive for b in job.certificate.blocks)
-    assert job.certificate.rtol == tolerances.CERTIFICATE_EIG_RTOL
-    assert all(v > 0 for _, v in job.certificate.sdot_coefficients)
+    assert np.min(cert.scaled_eigenvalues[name]) == pytest.approx(np.linalg.eigvalsh(P / np.outer(d, d))[0], rel=REL_TOL)
+    assert all(np.min(ev) >= cert.rtol for ev in cert.scaled_eigenvalues.values())
+    assert not job.certificate_failures  # every block passed the certificate's own re-check
+    assert cert.rtol == tolerances.CERTIFICATE_EIG_RTOL
+    assert all(v > 0 for v in cert.sdot_coefficient.values())
 
 
 def test_derivation_reports_the_errata(job: JobResult):
@@ -127,18 +137,18 @@ def test_runs_compare_both_laws_and_unplanned_contact(job: JobResult):
 def test_paper_law_reaches_the_predicted_equilibrium(job: JobResult):
     """The paper's law, certified gains: final force error and distance to x∞ (12) within tolerance."""
     run = job.runs[0]
-    by = {m.name: m.value for m in run.metrics}
+    m = run.metrics
     f_d = job.problem.task.force
-    assert by["final force error"] <= tolerances.FINAL_FORCE_RTOL * f_d
-    assert by["distance to x∞ (12)"] <= tolerances.FINAL_POSITION_ATOL
+    assert m.final_force_error <= tolerances.FINAL_FORCE_RTOL * f_d
+    assert m.distance_to_equilibrium <= tolerances.FINAL_POSITION_ATOL
     assert run.trace.force[-1] == pytest.approx(f_d, rel=tolerances.FINAL_FORCE_RTOL)
 
 
 def test_campaign_summary(job: JobResult):
     c = job.campaign
-    assert c is not None and c.runs == QUICK.campaign_runs
-    assert 0 <= c.successes <= c.runs
-    assert 0.0 <= c.success_rate <= 1.0
+    assert c is not None and c.summary.runs == QUICK.campaign_runs == len(c.runs)
+    assert 0 <= c.summary.successes <= c.summary.runs
+    assert 0.0 <= c.summary.success_rate <= 1.0
 
 
 def test_region_grid_matches_the_window(job: JobResult):
@@ -150,7 +160,7 @@ def test_region_grid_matches_the_window(job: JobResult):
     r = job.region
     assert r is not None
     KP, KD = np.meshgrid(r.kp, r.kd)
-    lo, hi = _window(KP, KD, r.kf, r.ki, job.bounds.lambda_max, job.bounds.phi)
+    lo, hi = _window(KP, KD, r.kf, r.ki, job.bounds.plant.lambda_max, job.bounds.plant.phi)
     clear = np.abs(hi - lo) > 1e-6 * hi
     assert clear.mean() > 0.9
     np.testing.assert_array_equal(r.certified[clear], (hi > lo)[clear])
@@ -167,14 +177,16 @@ def test_beyond_exact_against_certified(job: JobResult):
     """
     from lyapforce import linear
 
-    b, r, env = job.beyond, job.region, job.problem.environment
-    assert b is not None and r is not None
-    lM, phi, k_max = job.bounds.lambda_max, job.bounds.phi, env.stiffness_max
+    bb, r, env = job.beyond, job.region, job.problem.environment
+    assert bb is not None and r is not None
+    b = bb.comparison  # lyapforce.linear.RegionComparison, as the module computed it
+    lM, phi, k_max = job.bounds.plant.lambda_max, job.bounds.plant.phi, env.stiffness_max
     KP, KD = np.meshgrid(r.kp, r.kd)
     stable = linear.isotropic_stable(KP, KD, r.kf, r.ki, lM, k_max)
     cert = linear.paper_certified(KP, KD, r.kf, r.ki, lM, phi)
     cert0 = linear.paper_certified(KP, KD, r.kf, r.ki, lM, 0.0)
-    assert b.grid_points == KP.size
+    assert len(b.kp) * len(b.kd) == KP.size
+    np.testing.assert_allclose(b.kp, r.kp, rtol=REL_TOL)
     assert b.stable_count == stable.sum() > 0
     assert (b.certified_count, b.certified_linear_count) == (cert.sum(), cert0.sum())
     assert 0.0 <= b.certified_share <= b.certified_linear_share <= 1.0
@@ -192,23 +204,24 @@ def test_beyond_exact_against_certified(job: JobResult):
 
 def test_beyond_linearized_verdict_and_polytopic_certificate(job: JobResult):
     """The chosen gains: stable poles, and an SDP decay rate no faster than the slowest pole."""
-    b, env, g = job.beyond, job.problem.environment, job.design.gains
-    assert b is not None
+    bb, env, g = job.beyond, job.problem.environment, job.design.gains
+    assert bb is not None and bb.polytopic is not None
+    lv, pc = bb.linearized, bb.polytopic
     n = np.asarray(env.normal, dtype=float) / np.linalg.norm(env.normal)
-    lm, lM = job.bounds.lambda_min, job.bounds.lambda_max
+    lm, lM = job.bounds.plant.lambda_min, job.bounds.plant.lambda_max
     vertex_rates = [
         -np.max(np.linalg.eigvals(_f0(g, beta, k, n)).real)
         for beta in (lm, lM)
         for k in (env.stiffness_min, env.stiffness_max)
     ]
-    assert b.linearized_stable and b.isotropic_exact and b.max_real_part < 0
+    assert lv.stable and lv.isotropic_exact and lv.max_real_part < 0
     # The verdict's worst case covers these vertices (and more).
-    assert b.max_real_part >= -min(vertex_rates) * (1 + 1e-9)
-    assert b.polytopic_certified
-    assert 0.0 < b.polytopic_decay_rate <= min(vertex_rates) * (1 + 1e-6)
-    assert b.polytopic_recheck_min_eig_p > 0 and b.polytopic_recheck_max_eig_lmi < 0
-    assert "isotropic" in b.polytopic_status
-    assert b.polytopic_region.startswith("not computed by the job")
+    assert lv.max_real_part >= -min(vertex_rates) * (1 + 1e-9)
+    assert pc.certified
+    assert 0.0 < pc.alpha <= min(vertex_rates) * (1 + 1e-6)
+    assert pc.recheck_min_eig_P > 0 and pc.recheck_max_eig_lmi < 0
+    assert pc.vertices == "isotropic"
+    assert bb.polytopic_region.startswith("not computed by the job")
 
 
 def test_beyond_region_of_attraction_matches_attraction(job: JobResult):
@@ -216,18 +229,21 @@ def test_beyond_region_of_attraction_matches_attraction(job: JobResult):
     from lyapforce.attraction import region_of_attraction
     from lyapforce.spec import PlantBounds
 
-    b, p, g = job.beyond, job.problem, job.design.gains
-    assert b is not None and b.e_max_assumed and b.e_max == 0.05  # raw bounds: default e_max
-    pb = PlantBounds(lambda_max=job.bounds.lambda_max, phi=job.bounds.phi, lambda_min=job.bounds.lambda_min)
-    roa = region_of_attraction(g, pb, p.environment, b.e_max, task=p.task)
-    assert 0.0 < b.guaranteed_error <= b.guaranteed_error_tangential <= b.e_max
+    bb, p, g = job.beyond, job.problem, job.design.gains
+    assert bb is not None and bb.e_max_assumed and bb.e_max == 0.05  # raw bounds: default e_max
+    b = bb.attraction
+    assert b is not None
+    plant = job.bounds.plant
+    pb = PlantBounds(lambda_max=plant.lambda_max, phi=plant.phi, lambda_min=plant.lambda_min)
+    roa = region_of_attraction(g, pb, p.environment, bb.e_max, task=p.task)
+    assert 0.0 < b.guaranteed_error <= b.guaranteed_error_tangential <= bb.e_max
     assert b.guaranteed_speed > 0.0
     assert b.guaranteed_error == pytest.approx(roa.guaranteed_error, rel=REL_TOL)
     assert b.guaranteed_error_tangential == pytest.approx(roa.guaranteed_error_tangential, rel=REL_TOL)
     assert b.guaranteed_speed == pytest.approx(roa.guaranteed_speed, rel=REL_TOL)
     # The level c* = ½(k_P − ρ²λ_M) e_max², typed here, at the reported ρ.
-    lM = job.bounds.lambda_max
-    assert b.roa_level == pytest.approx(0.5 * (g.kp - b.roa_rho**2 * lM) * b.e_max**2, rel=REL_TOL)
+    lM = plant.lambda_max
+    assert b.level == pytest.approx(0.5 * (g.kp - b.rho**2 * lM) * bb.e_max**2, rel=REL_TOL)
 
 
 def test_beyond_largest_sample_period(job: JobResult):
@@ -235,12 +251,15 @@ def test_beyond_largest_sample_period(job: JobResult):
     from lyapforce.sampled import sampled_verdict
     from lyapforce.spec import PlantBounds
 
-    b, env, g = job.beyond, job.problem.environment, job.design.gains
-    assert b is not None and b.sample_period == job.problem.simulation.sample_period
-    assert 0.0 < b.max_period_delay < b.max_period
-    assert b.sample_period < b.max_period_delay  # the design met its 1 kHz constraint, with room
-    pb = PlantBounds(lambda_max=job.bounds.lambda_max, phi=job.bounds.phi, lambda_min=job.bounds.lambda_min)
-    for limit, delay in ((b.max_period, False), (b.max_period_delay, True)):
+    bb, env, g = job.beyond, job.problem.environment, job.design.gains
+    assert bb is not None and bb.sample_period == job.problem.simulation.sample_period
+    assert bb.period_limit is not None and bb.period_limit_delay is not None
+    max_period, max_period_delay = bb.period_limit.max_period, bb.period_limit_delay.max_period
+    assert 0.0 < max_period_delay < max_period
+    assert bb.sample_period < max_period_delay  # the design met its 1 kHz constraint, with room
+    plant = job.bounds.plant
+    pb = PlantBounds(lambda_max=plant.lambda_max, phi=plant.phi, lambda_min=plant.lambda_min)
+    for limit, delay in ((max_period, False), (max_period_delay, True)):
         assert sampled_verdict(g, pb, env, 0.99 * limit, delay=delay).stable
         assert not sampled_verdict(g, pb, env, 1.02 * limit, delay=delay).stable
 
@@ -268,13 +287,13 @@ def test_uncertified_gains_give_a_not_certified_report(tmp_path: Path):
     lo, hi = _window(gains.kp, gains.kd, gains.kf, gains.ki, 6.0, 4.0)
     assert lo > hi  # the independent window is empty
     job = run_job(problem, show_progress=False, quick=True)
-    assert job.design.gains == gains and job.design.origin == "given in the problem file"
-    assert not job.design.certified and not job.certificate.verified
-    assert job.design.rho_interval is None
-    assert job.certificate.failures
+    assert job.design.gains == gains and job.design.source.origin == "given in the problem file"
+    assert not job.design.certified and not job.certified
+    assert job.check.rho_interval is None
+    assert job.certificate_failures
     # Beyond the paper: no ρ window, so V gives no region of attraction, and the report says why.
     b = job.beyond
-    assert b is not None and b.guaranteed_error is None and b.roa_rho is None
+    assert b is not None and b.attraction is None
     assert any(n.startswith("region of attraction: No ρ satisfies") for n in b.notes)
     files = write_report_files(job, html=tmp_path / "r.html")
     assert "NOT CERTIFIED" in files.html.read_text(encoding="utf-8")
@@ -314,7 +333,7 @@ def test_every_verdict_carries_its_scope(job: JobResult):
     assert b.polytopic_scope.inertia is InertiaSet.ISOTROPIC and not b.polytopic_scope.covers_robot
     for scope in (b.exact_scope, b.linearized_scope, b.polytopic_scope, b.sampled_scope):
         assert scope.group is ScopeGroup.LINEARISED and scope.parameters is Parameters.FROZEN
-    assert b.roa_scope is not None and b.roa_scope.group is ScopeGroup.THEOREM
+    assert b.attraction_scope.group is ScopeGroup.THEOREM
     assert all(r.scope.group is ScopeGroup.SIMULATION for r in job.runs)
     doc = json.loads(json.dumps(to_dict(job), allow_nan=False))
     assert doc["beyond"]["polytopic_scope"]["parameters"] == "frozen"
@@ -325,13 +344,16 @@ def test_runs_carry_the_simulation_s_metrics(job: JobResult):
     """Peak force and contact losses come from lyapforce.simulate's own metrics; the campaign's
     worst peak is the largest of its runs'."""
     for run in job.runs:
-        m = run.outcome
-        assert m is not None and m.converged == run.converged
+        m = run.metrics
+        assert m is run.summary.metrics and m.converged == run.converged
         assert m.peak_force >= job.problem.task.force * (1 - tolerances.FINAL_FORCE_RTOL) or not m.converged
         # The trace is down-sampled from the run: its largest force cannot exceed the run's peak.
         assert m.peak_force >= float(np.max(run.trace.force)) - 1e-9 * m.peak_force
         assert run.lost_contact == (m.contact_losses > 0)
         assert m.contact_loss_time >= 0.0 and (m.contact_loss_time > 0) <= (m.contact_losses > 0)
+    from lyapforce.job import job_document
+
     c = job.campaign
-    assert c is not None and c.peak_force is not None and c.peak_force > 0
-    assert c.result is not None and c.result.runs == c.runs
+    assert c is not None
+    peak = max(r.metrics.peak_force for r in c.runs if r.metrics is not None)
+    assert peak > 0 and job_document(job)["campaign"]["peak_force"] == peak

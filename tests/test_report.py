@@ -1,8 +1,9 @@
 """The stability report: HTML parses and has every section, the PDF has the sections and
 numbers, user strings are escaped in both, and nothing is fetched from the network.
 
-The renderers are tested on a hand-built :class:`~lyapforce.job.JobResult` (fast, and
-independent of the numeric modules) and on a real quick job of the point-mass example.
+The renderers are tested on a hand-built :class:`~lyapforce.job.JobResult` (fast: the library's
+result objects built by hand with distinctive digits, the check of the made-up gains by
+:func:`lyapforce.conditions.check`) and on a real quick job of the point-mass example.
 """
 
 from __future__ import annotations
@@ -18,29 +19,30 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lyapforce.job import (
-    BeyondSummary,
-    BoundsSummary,
+from lyapforce.attraction import RegionOfAttraction
+from lyapforce.bounds import BoundsResult
+from lyapforce.bounds import Extremum as BoundsExtremum
+from lyapforce.campaign import (
+    CampaignResult,
+    CampaignRun,
+    CampaignSample,
     CampaignSummary,
-    CertificateSummary,
-    ConditionRow,
-    DerivationSummary,
-    DesignSummary,
-    EigenBlock,
-    EquationRow,
-    Extremum,
-    JobResult,
-    Metric,
-    RegionGrid,
-    RunSummary,
-    Trace,
-    collect_versions,
+    Uncertainty,
 )
+from lyapforce.conditions import check
+from lyapforce.job import Beyond, DerivationSummary, JobResult, RegionGrid, Run, collect_versions
+from lyapforce.linear import LinearizedVerdict, RegionComparison
+from lyapforce.plots import Trace
+from lyapforce.polytopic import PolytopicCertificate
 from lyapforce.report import SECTIONS, render_html, render_pdf, write_report_files, write_reports
-from lyapforce.report._format import MINUS, fmt
+from lyapforce.report._format import MINUS, fmt, fmt_interval
 from lyapforce.report.pdf import typst_inputs
+from lyapforce.sampled import SamplePeriodLimit
+from lyapforce.simulate import SimulationMetrics, SimulationSummary
 from lyapforce.spec import Gains, load_problem
-from lyapforce.status import BoundsKind
+from lyapforce.status import BoundsKind, GainSource, SamplePeriodStatus
+from lyapforce.symbolic import EquationCheck
+from lyapforce.workflow import Design, ProblemBounds
 
 ROOT = Path(__file__).resolve().parents[1]
 POINT_MASS = ROOT / "examples" / "point_mass.toml"
@@ -49,7 +51,7 @@ POINT_MASS = ROOT / "examples" / "point_mass.toml"
 HOSTILE = '<script>alert(1)</script> #panic("x")] $x$ *b* & "q"'
 
 
-def _trace(t: np.ndarray, rate: float, contact_from: float) -> Trace:
+def _trace(t: np.ndarray, rate: float, contact_from: float, controller: str = "paper") -> Trace:
     return Trace(
         t=t,
         force=5.0 * (1.0 - np.exp(-rate * t)),
@@ -58,20 +60,84 @@ def _trace(t: np.ndarray, rate: float, contact_from: float) -> Trace:
         tangential_error=0.02 * np.exp(-0.7 * rate * t),
         lyapunov=np.exp(-2.0 * rate * t),
         in_contact=t >= contact_from,
+        controller=controller,
+    )
+
+
+def synthetic_metrics(**changes) -> SimulationMetrics:
+    """Made-up metrics of a run that converged, with distinctive digits."""
+    base = SimulationMetrics(
+        final_force_error=1.5e-4, final_force_rel_error=3e-5, final_tangential_error=1e-6,
+        distance_to_equilibrium=2e-7, force_overshoot=0.375, settling_time=0.81, contact_losses=0,
+        max_penetration=5e-4, in_contact_at_end=True, v_nonincreasing=True, v_max_increase=0.0,
+        diverged=False, divergence_reason=None, divergence_time=None, converged=True,
+        peak_force=5.375, contact_loss_time=0.0,
+    )
+    return dataclasses.replace(base, **changes)
+
+
+def _run(scenario: str, controller: str, trace: Trace, gains: Gains, **metrics) -> Run:
+    summary = SimulationSummary(
+        scenario=scenario, controller=controller, robot="point", gains=gains, rho=5.125,
+        stiffness=2e4, normal=[0.0, 0.0, 1.0], point=[0.0, 0.0, 0.0], x_d=[0.0, 0.0, 0.01],
+        f_d=[0.0, 0.0, 5.0], x_inf=[0.0, 0.0, 2.5e-4], f_inf=[0.0, 0.0, 5.0],
+        x_final=[0.0, 0.0, 2.5e-4], f_final=[0.0, 0.0, 5.0], duration=2.0, sample_period=0.001,
+        step=0.001, integrator="rk4", wall_time=0.1, metrics=synthetic_metrics(**metrics),
+    )
+    return Run(summary=summary, trace=trace)
+
+
+def synthetic_campaign(problem, gains: Gains, peak: float = 7.25) -> CampaignResult:
+    """Four made-up campaign runs, three successes; the worst peak force is ``peak``."""
+    runs = tuple(
+        CampaignRun(
+            sample=CampaignSample(index=i, stiffness=2e4, tilt_deg=1.0, normal=(0.0, 0.0, 1.0), payload=0.0,
+                                  start_offset=1.0, tangential_offset=0.0),
+            metrics=synthetic_metrics(peak_force=peak if i == 2 else 5.5, converged=i != 3),
+            success=i != 3,
+            wall_time=0.25,
+        )
+        for i in range(4)
+    )
+    summary = CampaignSummary(
+        runs=4, successes=3, diverged=0, errors=0, success_rate=0.75, criteria="converged",
+        worst_final_force_error=2e-3, worst_final_force_rel_error=4e-4, worst_distance_to_equilibrium=1e-6,
+        worst_final_tangential_error=1e-6, worst_force_overshoot=2.25, worst_settling_time=0.9,
+        unsettled=1, max_contact_losses=0, worst_max_penetration=6e-4, worst_run=3,
+    )
+    return CampaignResult(
+        problem=problem.name, gains=gains, rho=5.125, scenario="contact", controller="paper",
+        duration=2.0, sample_period=0.001, uncertainty=Uncertainty(), seed=0, runs=runs,
+        summary=summary, wall_time=1.5, workers=0, scheduler="in-process",
     )
 
 
 def synthetic_job(name: str = "point-mass", description: str = "a test problem") -> JobResult:
-    """A JobResult with made-up numbers, every section filled."""
+    """A JobResult with made-up numbers where they are not the check's, every section filled.
+
+    The library's own result objects are built by hand (bounds, simulations, campaign, the
+    beyond-the-paper results); the check is :func:`lyapforce.conditions.check` of the made-up
+    gains (numpy only, milliseconds), so the report prints what the check says.
+    """
     problem = dataclasses.replace(load_problem(POINT_MASS), name=name, description=description)
+    gains = Gains(kp=2345.6, kd=312.25, kf=2.5, ki=12.75)
+    problem = dataclasses.replace(problem, gains=gains)
     t = np.linspace(0.0, 2.0, 201)
-    metrics = (
-        Metric("final force error", 1.5e-4, "N"),
-        Metric("settling time", 0.81, "s"),
-        Metric("V non-increasing", True, ""),
-    )
     kp = np.geomspace(10.0, 1e5, 31)
     kd = np.geomspace(1.0, 2e3, 29)
+    plant = problem.bounds
+    result = BoundsResult(
+        lambda_min=plant.lambda_min, lambda_max=plant.lambda_max, phi=plant.phi, sigma_min_J=None,
+        kind=BoundsKind.GIVEN, robot="point", workspace=None,
+        lambda_max_at=BoundsExtremum(6.0, x=(0.1, 0.0, -0.02), q=(0.1, 0.0, -0.02)),
+    )
+    chk = check(gains, plant, rho=5.125, stiffness=(problem.environment.stiffness_min, problem.environment.stiffness_max))
+    assert chk.certified
+    design = Design(
+        problem=problem, bounds=ProblemBounds(plant=plant, kind=BoundsKind.GIVEN, result=result),
+        gains=gains, source=GainSource.PROBLEM, check=chk, rho=5.125,
+        sample_period=SamplePeriodStatus.IGNORED,
+    )
     return JobResult(
         problem=problem,
         source="examples/point_mass.toml",
@@ -79,49 +145,24 @@ def synthetic_job(name: str = "point-mass", description: str = "a test problem")
         created="2026-12-14T03:00:00Z",
         quick=True,
         versions=collect_versions(),
-        bounds=BoundsSummary(
-            lambda_min=2.0,
-            lambda_max=6.0,
-            phi=4.0,
-            kind=BoundsKind.GIVEN,
-            source="analytic point model",
-            extrema=(Extremum("lambda_max", 6.0, x=(0.1, 0.0, -0.02), q=(0.1, 0.0, -0.02)),),
-        ),
+        design=design,
         derivation=DerivationSummary(
             conditions=(("41", r"k_{D} - \rho \lambda_{M} > 0"), ("43", r"k_{P} > \rho^{2} \lambda_{M}")),
             rho_window=(("lower", "42", r"\frac{k_{I}}{k_{F} + 1}"),),
             equations=(
-                EquationRow("43", False, "k_P > rho^2 lambda_M^2", "k_P > rho^2 lambda_M", "units", ""),
-                EquationRow("27", True, "F = ...", "F = ...", "", "C in Christoffel form"),
+                EquationCheck("43", False, "k_P > rho^2 lambda_M^2", "k_P > rho^2 lambda_M", "units", ""),
+                EquationCheck("27", True, "F = ...", "F = ...", "", "C in Christoffel form"),
             ),
         ),
-        design=DesignSummary(
-            gains=Gains(kp=2345.6, kd=312.25, kf=2.5, ki=12.75),
-            origin="tuned by lyapforce.synthesis.tune",
-            certified=True,
-            rho=5.125,
-            rho_interval=(3.5, 21.25),
-            conditions=(ConditionRow("41", True, 12.5, 0.125), ConditionRow("42", True, -0.0, None)),
-            dissipation_margin=1.25,
-            robustness=2.375,
-            robustness_min=1.5,
-            decay_rate=3.25,
-            objective="maximise ω = k_I/(1+k_F)",
-            active_limits=("limits.kd.max",),
-            solver="CLARABEL optimal",
-        ),
-        certificate=CertificateSummary(
-            rho=5.125,
-            blocks=(EigenBlock("Q38", "bound of −dV/dt", (1.25, 301.5), True),),
-            verified=True,
-            rtol=1e-9,
-        ),
+        decay_rate=None,
+        force_rate=gains.ki / (1.0 + gains.kf),
+        certificate_failures=(),
         runs=(
-            RunSummary("contact", "paper", True, metrics, _trace(t, 3.0, 0.0)),
-            RunSummary("contact", "full", True, metrics, _trace(t, 5.0, 0.0)),
-            RunSummary("unplanned", "paper", True, metrics, _trace(t, 3.0, 0.3)),
+            _run("contact", "paper", _trace(t, 3.0, 0.0), gains),
+            _run("contact", "full", _trace(t, 5.0, 0.0, "full"), gains),
+            _run("unplanned", "paper", _trace(t, 3.0, 0.3), gains),
         ),
-        campaign=CampaignSummary(4, 3, "converged", "k, tilt", (Metric("final force error", 2e-3, "N"),), 1.5),
+        campaign=synthetic_campaign(problem, gains),
         region=RegionGrid(
             kp=kp,
             kd=kd,
@@ -137,36 +178,39 @@ def synthetic_job(name: str = "point-mass", description: str = "a test problem")
     )
 
 
-def synthetic_beyond(name: str = "") -> BeyondSummary:
+def synthetic_beyond(name: str = "") -> Beyond:
     """Made-up results beyond the paper, with distinctive digits; a note carries ``name``."""
-    return BeyondSummary(
-        grid_points=31 * 29,
-        stable_count=640,
-        certified_count=120,
-        certified_linear_count=160,
-        certified_share=0.184,
-        certified_linear_share=0.25,
-        certified_unstable=0,
-        linearized_stable=True,
-        max_real_part=-7.125,
-        isotropic_exact=True,
-        linearized_samples=255,
-        polytopic_certified=True,
-        polytopic_decay_rate=6.875,
-        polytopic_recheck_min_eig_p=0.003125,
-        polytopic_recheck_max_eig_lmi=-4.5e-5,
-        polytopic_status="CLARABEL optimal; parameter-dependent P over the isotropic box",
-        polytopic_region="not computed by the job (too slow)",
+    grid = tuple(tuple(False for _ in range(31)) for _ in range(29))
+    return Beyond(
+        comparison=RegionComparison(
+            kp=tuple(np.geomspace(10.0, 1e5, 31)), kd=tuple(np.geomspace(1.0, 2e3, 29)), kf=2.5, ki=12.75,
+            stable=grid, certified=grid, certified_linear=grid, stable_count=640, certified_count=120,
+            certified_linear_count=160, certified_share=0.184, certified_linear_share=0.25,
+            certified_unstable=0, lambda_max=6.0, phi=4.0, k_max=4e4,
+        ),
+        linearized=LinearizedVerdict(
+            stable=True, max_real_part=-7.125, worst_B=((6.0, 0.0, 0.0), (0.0, 6.0, 0.0), (0.0, 0.0, 6.0)),
+            worst_k=4e4, isotropic_exact=True, lambda_range=(2.0, 6.0), stiffness_range=(1e4, 4e4),
+            lambda_min_assumed=False, samples=255,
+        ),
+        polytopic=PolytopicCertificate(
+            certified=True, alpha=6.875, vertices="isotropic", lyapunov="parameter", n_constraints=8,
+            status="optimal", solver="CLARABEL", solve_time_s=0.1, recheck_min_eig_P=0.003125,
+            recheck_max_eig_lmi=-4.5e-5, condition_number=1e3,
+        ),
+        attraction=RegionOfAttraction(
+            rho=16.25, rho_window=(3.5, 21.25), level=3.125, e_max=0.05, guaranteed_error=0.0125,
+            guaranteed_error_tangential=0.03625, guaranteed_speed=0.9375, tradeoff=(), sigma=(),
+            stiffness_grid=(1e4, 4e4), lambda_range=(2.0, 6.0), phi=4.0,
+        ),
         e_max=0.05,
         e_max_assumed=True,
-        roa_rho=16.25,
-        roa_level=3.125,
-        guaranteed_error=0.0125,
-        guaranteed_error_tangential=0.03625,
-        guaranteed_speed=0.9375,
         sample_period=0.001,
-        max_period=0.009125,
-        max_period_delay=0.003875,
+        period_limit=SamplePeriodLimit(max_period=0.009125, inside=None, outside=None, delay=False,
+                                       bracket=(0.009125, 0.0092)),
+        period_limit_delay=SamplePeriodLimit(max_period=0.003875, inside=None, outside=None, delay=True,
+                                             bracket=(0.003875, 0.0039)),
+        polytopic_region="not computed by the job (too slow)",
         notes=(f"region of attraction for {name}",),
     )
 
@@ -324,7 +368,7 @@ def test_html_has_mathml_and_the_numbers(html: str, job: JobResult):
         assert f"gain-{key}" in p.ids
         assert f">{fmt(getattr(g, key))}<" in html
     assert fmt(job.design.rho) in html
-    assert "(3.5, 21.25)" in html  # the ρ window as printed
+    assert fmt_interval(job.check.rho_interval) in html  # the ρ window as printed
     assert "ERRATUM" in html
     for label in ("lyapforce", "CVXPY", "Clarabel", "Pinocchio (pin)", "NumPy", "SymPy"):
         assert f"<td>{label}</td>" in html, f"version of {label} missing"
@@ -382,7 +426,7 @@ def test_pdf_has_sections_and_numbers(pdf: bytes, job: JobResult):
     for label in ("CVXPY", "Clarabel", "Pinocchio (pin)", "NumPy", "SymPy"):
         assert label in text
     # typst swallows a ';' right after an embedded expression unless it is escaped.
-    assert "tuned by lyapforce.synthesis.tune; certified" in text
+    assert f"{job.design.source.origin}; certified" in text
     flat = re.sub(r"\s+", " ", text)
     section = flat[flat.rindex("Beyond the paper"):flat.rindex("Versions and reproduction")]
     for printed in BEYOND_PRINTED:
@@ -539,8 +583,8 @@ def test_summary_shows_peak_force_and_says_converged_only_when_it_did(tmp_path: 
         peak_force=124.0, contact_loss_time=0.625,
     )
     runs = list(base.runs)
-    runs[1] = dataclasses.replace(runs[1], converged=False, outcome=bounced)
-    campaign = dataclasses.replace(base.campaign, peak_force=218.0)
+    runs[1] = dataclasses.replace(runs[1], summary=dataclasses.replace(runs[1].summary, metrics=bounced))
+    campaign = synthetic_campaign(base.problem, base.design.gains, peak=218.0)
     job = dataclasses.replace(base, runs=tuple(runs), campaign=campaign)
     outcome = run_outcome(job.runs[1])
     assert outcome.startswith("did not converge within the run; lost contact 2 times (0.625 s out of contact)")
@@ -556,13 +600,16 @@ def test_summary_shows_peak_force_and_says_converged_only_when_it_did(tmp_path: 
 
 
 def test_not_certified_summary_gives_the_linearised_verdict_and_the_repair_command(job: JobResult):
-    design = dataclasses.replace(job.design, certified=False, rho=None, rho_interval=None)
-    beyond = dataclasses.replace(job.beyond, linearized_stable=False, max_real_part=2.5,
-                                 guaranteed_error=None)
-    bad = dataclasses.replace(job, design=design, beyond=beyond)
+    bad_gains = Gains(kp=100.0, kd=10.0, kf=0.0, ki=5.0)
+    chk = check(bad_gains, job.bounds.plant)
+    assert not chk.certified
+    design = dataclasses.replace(job.design, gains=bad_gains, check=chk, rho=None)
+    lv = dataclasses.replace(job.beyond.linearized, stable=False, max_real_part=2.5)
+    beyond = dataclasses.replace(job.beyond, linearized=lv, attraction=None)
+    bad = dataclasses.replace(job, design=design, beyond=beyond, certificate_failures=("Q38 not positive",))
     text = _flat_html_text(render_html(bad))
     theorem = text[text.index("(a) The theorem"):text.index("(b) The linearised loop")]
     assert "NOT CERTIFIED" in text
     assert "linearised loop over the ranges UNSTABLE (max Re λ = 2.5 1/s" in theorem
-    assert "nearest certified gains lyapforce repair examples/point_mass.toml --kp 2345.6" in theorem
+    assert "nearest certified gains lyapforce repair examples/point_mass.toml --kp 100 --kd 10 --kf 0 --ki 5" in theorem
     assert "guaranteed region of initial conditions none (no ρ window)" in theorem

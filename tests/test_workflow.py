@@ -66,7 +66,7 @@ def _outputs(file: Path | None, monkeypatch: pytest.MonkeyPatch, tmp_path: Path)
     (job,) = jobs
     g = job.design.gains
     out["report"] = (dataclasses.asdict(g), job.design.rho)
-    out["report certificate"] = (dataclasses.asdict(g), job.certificate.rho)
+    out["report certificate"] = (dataclasses.asdict(g), job.check.certificate.rho)
     # What the report command prints is the job's design.
     assert f"gains kp={g.kp:.6g} kd={g.kd:.6g} kf={g.kf:.6g} ki={g.ki:.6g} (certified)" in result.stdout
     return out

@@ -83,7 +83,7 @@ def register(app: typer.Typer) -> None:
         )
         files = write_report_files(job, html=html, pdf=pdf)
         if not quiet:
-            verdict = "certified" if job.design.certified and job.certificate.verified else "NOT certified"
+            verdict = "certified" if job.certified else "NOT certified"
             g = job.design.gains
             typer.echo(
                 f"{job.problem.name}: gains kp={g.kp:.6g} kd={g.kd:.6g} kf={g.kf:.6g} ki={g.ki:.6g} ({verdict})"

@@ -9,11 +9,23 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..job import BeyondSummary, JobResult, RunSummary
+import numpy as np
+
+from ..job import Beyond, JobResult, Run
 from ._format import fmt, fmt_interval, fmt_vec
-from .wording import CONTROLLER as _CONTROLLER
-from .wording import POLYTOPIC_RATE_LABEL, summary_groups, verdict_text
-from .wording import SCENARIO as _SCENARIO
+from .wording import (
+    CAMPAIGN_METRICS,
+    CONTROLLER,
+    POLYTOPIC_RATE_LABEL,
+    RUN_METRICS,
+    SCENARIO,
+    block_description,
+    campaign_sampled_text,
+    design_texts,
+    polytopic_status_text,
+    summary_groups,
+    verdict_text,
+)
 
 __all__ = ["SECTIONS", "build_context", "sym"]
 
@@ -53,7 +65,7 @@ def sym(base: str, sub: str = "", sup: str = "") -> dict[str, str]:
 def _gain_rows(job: JobResult) -> list[dict[str, Any]]:
     g = job.design.gains
     lim = job.problem.limits
-    active = set(job.design.active_limits)
+    active = set(() if job.design.tuned is None else job.design.tuned.active_limits)
     rows = []
     for key, s, unit in (
         ("kp", sym("k", "P"), "N/m"),
@@ -139,56 +151,48 @@ def _duration_text(job: JobResult) -> str:
 
 
 def _bounds(job: JobResult) -> dict[str, Any]:
-    b = job.bounds
-    where = {e.quantity: e for e in b.extrema}
+    pbounds = job.bounds
+    br, pb = pbounds.result, pbounds.plant
+    given = job.problem.bounds is not None
     rows = []
-    for key, s, value in (
-        ("lambda_min", sym("λ", "m"), b.lambda_min),
-        ("lambda_max", sym("λ", "M"), b.lambda_max),
-        ("phi", sym("Φ"), b.phi),
+    for key, s, value, at in (
+        ("lambda_min", sym("λ", "m"), pb.lambda_min, br.lambda_min_at),
+        ("lambda_max", sym("λ", "M"), pb.lambda_max, br.lambda_max_at),
+        ("phi", sym("Φ"), pb.phi, br.phi_at),
     ):
-        e = where.get(key)
         rows.append(
             {
                 "key": key,
                 "symbol": s,
                 "value": fmt(value),
                 "unit": "kg",
-                "x": fmt_vec(e.x) if e is not None and e.x is not None else "—",
-                "q": fmt_vec(e.q) if e is not None and e.q is not None else "—",
+                "x": fmt_vec(at.x) if at is not None else "—",
+                "q": fmt_vec(at.q) if at is not None else "—",
             }
         )
     return {
         "rows": rows,
-        "kind": b.kind,
-        "source": b.source,
-        "robot": b.robot or "—",
-        "sigma_min_j": fmt(b.sigma_min_j),
-        "samples": "—" if b.samples is None else str(b.samples),
-        "safety_factor": fmt(b.safety_factor),
+        "kind": str(pbounds.kind),
+        "source": pb.source,
+        "robot": "—" if given or not br.robot else str(br.robot),
+        "sigma_min_j": fmt(br.sigma_min_J),
+        "samples": str(br.samples) if br.samples else "—",
+        "safety_factor": fmt(br.safety_factor),
     }
 
 
-def _metric_table(runs: tuple[RunSummary, ...]) -> dict[str, Any]:
+def _metric_table(runs: tuple[Run, ...]) -> dict[str, Any]:
     """Metrics as rows and runs as columns (a few runs, many metrics)."""
-    names: list[tuple[str, str]] = []
-    for run in runs:
-        for m in run.metrics:
-            if (m.name, m.unit) not in names:
-                names.append((m.name, m.unit))
     columns = [
-        {"scenario": _SCENARIO.get(run.scenario, run.scenario), "controller": _CONTROLLER.get(run.controller, run.controller)}
+        {"scenario": SCENARIO.get(run.scenario, run.scenario), "controller": CONTROLLER.get(run.controller, run.controller)}
         for run in runs
     ]
-    by_run = [{(m.name, m.unit): m for m in run.metrics} for run in runs]
     rows = [
         {"name": "converged to x∞, f_d", "unit": "", "cells": [fmt(run.converged) for run in runs]},
         {"name": "lost contact", "unit": "", "cells": [fmt(run.lost_contact) for run in runs]},
     ]
-    for key in names:
-        rows.append(
-            {"name": key[0], "unit": key[1], "cells": [fmt(by[key].value) if key in by else "—" for by in by_run]}
-        )
+    for attr, label, unit in RUN_METRICS:
+        rows.append({"name": label, "unit": unit, "cells": [fmt(getattr(run.metrics, attr)) for run in runs]})
     return {"columns": columns, "rows": rows}
 
 
@@ -196,62 +200,74 @@ def _share(count: int, share: float) -> str:
     return f"{count} points: {fmt(100.0 * share, 3)} % of the stable set"
 
 
+def _period(limit: Any) -> float | None:
+    return None if limit is None else limit.max_period
+
+
 def _beyond(job: JobResult) -> dict[str, Any] | None:
     """Section "Beyond the paper" (issue 7): four groups of label/value rows, all formatted here."""
-    b: BeyondSummary | None = job.beyond
+    b: Beyond | None = job.beyond
     if b is None:
         return None
-    r = job.region
-    grid = f"{b.grid_points} points" if r is None else f"{len(r.kp)} × {len(r.kd)} = {b.grid_points} points"
+    rc, lv, pc, roa = b.comparison, b.linearized, b.polytopic, b.attraction
+    points = len(rc.kp) * len(rc.kd)
+    grid = f"{len(rc.kp)} × {len(rc.kd)} = {points} points"
     exact = [
         {"label": "(k_P, k_D) grid of the certified region (section 8)", "value": grid},
-        {"label": "stable: Routh–Hurwitz, for every B = βI with β ≤ λ_M and k ≤ k_max (exact)", "value": f"{b.stable_count} points"},
-        {"label": f"certified by (41)–(43) with Φ = {fmt(job.bounds.phi)} kg", "value": _share(b.certified_count, b.certified_share)},
-        {"label": "certified by (41)–(43) with Φ = 0 (their verdict on the linearised loop)", "value": _share(b.certified_linear_count, b.certified_linear_share)},
-        {"label": "certified but not stable (must be 0)", "value": str(b.certified_unstable)},
-        {"label": "linearised loop at the chosen gains, B in [λ_m, λ_M], k in [k_min, k_max]", "value": "stable" if b.linearized_stable else "UNSTABLE"},
-        {"label": f"largest real part of a pole, worst over {b.linearized_samples} (B, k) samples (1/s)", "value": fmt(b.max_real_part)},
-        {"label": "closed-form Routh–Hurwitz verdict for B = βI", "value": "stable" if b.isotropic_exact else "UNSTABLE"},
+        {"label": "stable: Routh–Hurwitz, for every B = βI with β ≤ λ_M and k ≤ k_max (exact)", "value": f"{rc.stable_count} points"},
+        {"label": f"certified by (41)–(43) with Φ = {fmt(job.bounds.plant.phi)} kg", "value": _share(rc.certified_count, rc.certified_share)},
+        {"label": "certified by (41)–(43) with Φ = 0 (their verdict on the linearised loop)", "value": _share(rc.certified_linear_count, rc.certified_linear_share)},
+        {"label": "certified but not stable (must be 0)", "value": str(rc.certified_unstable)},
+        {"label": "linearised loop at the chosen gains, B in [λ_m, λ_M], k in [k_min, k_max]", "value": "stable" if lv.stable else "UNSTABLE"},
+        {"label": f"largest real part of a pole, worst over {lv.samples} (B, k) samples (1/s)", "value": fmt(lv.max_real_part)},
+        {"label": "closed-form Routh–Hurwitz verdict for B = βI", "value": "stable" if lv.isotropic_exact else "UNSTABLE"},
     ]
+    ok = pc is not None and pc.certified
     polytopic = [
-        {"label": "SDP feasible for the chosen gains (numpy re-check passed)", "value": fmt(b.polytopic_certified)},
+        {"label": "SDP feasible for the chosen gains (numpy re-check passed)", "value": fmt(None if pc is None else pc.certified)},
         {"label": POLYTOPIC_RATE_LABEL.get(b.polytopic_scope.inertia, POLYTOPIC_RATE_LABEL["isotropic"]) + " (1/s)",
-         "value": fmt(b.polytopic_decay_rate)},
-        {"label": "re-check: smallest eigenvalue of P over its largest, worst vertex (> 0)", "value": fmt(b.polytopic_recheck_min_eig_p)},
-        {"label": "re-check: largest eigenvalue of a vertex LMI over its largest magnitude (< 0)", "value": fmt(b.polytopic_recheck_max_eig_lmi)},
-        {"label": "solver and Lyapunov family", "value": b.polytopic_status or "—"},
+         "value": fmt(pc.alpha if ok else None)},
+        {"label": "re-check: smallest eigenvalue of P over its largest, worst vertex (> 0)", "value": fmt(pc.recheck_min_eig_P if ok else None)},
+        {"label": "re-check: largest eigenvalue of a vertex LMI over its largest magnitude (< 0)", "value": fmt(pc.recheck_max_eig_lmi if ok else None)},
+        {"label": "solver and Lyapunov family", "value": polytopic_status_text(pc)},
         {"label": "grid gains the SDP certifies that (41)–(43) do not", "value": b.polytopic_region},
     ]
     e_max = f"{fmt(b.e_max)} m" + (" (assumed: the problem gives raw bounds, no workspace)" if b.e_max_assumed else "")
-    roa = [
+    roa_rows = [
         {"label": "error radius e_max over which Φ (28) holds", "value": e_max},
-        {"label": "ρ of the level set (1/s)", "value": fmt(b.roa_rho)},
-        {"label": "level c* = ½(k_P − ρ²λ_M) e_max² (J)", "value": fmt(b.roa_level)},
-        {"label": "guaranteed ‖e(0)‖ at rest, any direction (m)", "value": fmt(b.guaranteed_error)},
-        {"label": "guaranteed ‖e(0)‖ at rest, in the plane (m)", "value": fmt(b.guaranteed_error_tangential)},
-        {"label": "guaranteed ‖ẋ(0)‖ at zero error (m/s)", "value": fmt(b.guaranteed_speed)},
+        {"label": "ρ of the level set (1/s)", "value": fmt(None if roa is None else roa.rho)},
+        {"label": "level c* = ½(k_P − ρ²λ_M) e_max² (J)", "value": fmt(None if roa is None else roa.level)},
+        {"label": "guaranteed ‖e(0)‖ at rest, any direction (m)", "value": fmt(None if roa is None else roa.guaranteed_error)},
+        {"label": "guaranteed ‖e(0)‖ at rest, in the plane (m)", "value": fmt(None if roa is None else roa.guaranteed_error_tangential)},
+        {"label": "guaranteed ‖ẋ(0)‖ at zero error (m/s)", "value": fmt(None if roa is None else roa.guaranteed_speed)},
     ]
     sampled = [
         {"label": "the controller's period T (s)", "value": "continuous (T = 0)" if b.sample_period == 0 else fmt(b.sample_period)},
-        {"label": "largest stable T, zero-order hold (s)", "value": fmt(b.max_period)},
-        {"label": "largest stable T, zero-order hold and a one-sample delay (s)", "value": fmt(b.max_period_delay)},
+        {"label": "largest stable T, zero-order hold (s)", "value": fmt(_period(b.period_limit))},
+        {"label": "largest stable T, zero-order hold and a one-sample delay (s)", "value": fmt(_period(b.period_limit_delay))},
     ]
     return {
         "scopes": {
             "exact": b.exact_scope.describe(),
             "linearized": b.linearized_scope.describe(),
             "polytopic": b.polytopic_scope.describe(),
-            "roa": (b.roa_scope or job.scope).describe(),
+            "roa": b.attraction_scope.describe(),
             "sampled": b.sampled_scope.describe(),
         },
         "exact": exact,
         "polytopic": polytopic,
-        "roa": roa,
+        "roa": roa_rows,
         "sampled": sampled,
-        "share": f"{fmt(100.0 * b.certified_share, 3)} %",
-        "share_linear": f"{fmt(100.0 * b.certified_linear_share, 3)} %",
+        "share": f"{fmt(100.0 * rc.certified_share, 3)} %",
+        "share_linear": f"{fmt(100.0 * rc.certified_linear_share, 3)} %",
         "notes": list(b.notes),
     }
+
+
+def _scaled_min(cert: Any, name: str) -> float | None:
+    """Smallest eigenvalue of the Jacobi-scaled matrix, as the certificate computed it."""
+    ev = cert.scaled_eigenvalues.get(name)
+    return None if ev is None or not len(ev) else float(np.min(ev))
 
 
 def build_context(job: JobResult) -> dict[str, Any]:
@@ -268,7 +284,9 @@ def build_context(job: JobResult) -> dict[str, Any]:
         JSON-ready: str, bool, int, list and dict only.
     """
     d = job.design
-    cert = job.certificate
+    chk = d.check
+    cert = chk.certificate
+    texts = design_texts(job)
     verdict = verdict_text(job)
     runs_by_scenario: dict[str, list[str]] = {}
     for i, run in enumerate(job.runs):
@@ -276,14 +294,16 @@ def build_context(job: JobResult) -> dict[str, Any]:
     campaign = None
     if job.campaign is not None:
         c = job.campaign
+        sm = c.summary
         campaign = {
-            "runs": str(c.runs),
-            "successes": str(c.successes),
-            "success_rate": f"{fmt(100.0 * c.success_rate, 3)} %",
-            "criteria": c.criteria,
-            "sampled": c.sampled,
-            "seconds": fmt(c.seconds, 3),
-            "worst": [{"name": m.name, "value": fmt(m.value), "unit": m.unit} for m in c.worst],
+            "runs": str(sm.runs),
+            "successes": str(sm.successes),
+            "success_rate": f"{fmt(100.0 * sm.success_rate, 3)} %",
+            "criteria": sm.criteria,
+            "sampled": campaign_sampled_text(c),
+            "seconds": fmt(c.wall_time, 3),
+            "worst": [{"name": label, "value": fmt(getattr(sm, attr)), "unit": unit}
+                      for attr, label, unit in CAMPAIGN_METRICS],
         }
     region = None
     if job.region is not None:
@@ -307,7 +327,7 @@ def build_context(job: JobResult) -> dict[str, Any]:
         "created": job.created,
         "quick": job.quick,
         "command": job.command,
-        "certified": bool(d.certified and cert.verified),
+        "certified": job.certified,
         "verdict": verdict,
         "problem": [{"title": k, "rows": v} for k, v in _problem_rows(job).items()],
         "bounds": _bounds(job),
@@ -331,44 +351,45 @@ def build_context(job: JobResult) -> dict[str, Any]:
             "errata": sum(not e.agrees for e in job.derivation.equations),
         },
         "design": {
-            "origin": d.origin,
+            "origin": d.source.origin,
             "certified": fmt(d.certified),
             "gains": _gain_rows(job),
             "rho": fmt(d.rho),
-            "rho_interval": fmt_interval(d.rho_interval),
+            "rho_interval": fmt_interval(chk.rho_interval),
             "conditions": [
-                {"eq": c.eq, "holds": fmt(c.holds), "slack": fmt(c.slack), "relative": fmt(c.relative_slack)}
-                for c in d.conditions
+                {"eq": eq, "holds": fmt(c.holds), "slack": fmt(c.slack), "relative": fmt(c.relative_slack)}
+                for eq, c in sorted(chk.conditions.items())
             ],
             "margins": [
-                {"name": "dissipation margin μ (smallest eigenvalue of Q38 at ρ; mixed units)", "value": fmt(d.dissipation_margin)},
-                {"name": "dissipation margin in (ẋ, ρe) coordinates (N·s/m)", "value": fmt(d.dissipation_scaled)},
-                {"name": "robustness factor γ* (λ_M and Φ may both grow by this factor)", "value": fmt(d.robustness)},
-                {"name": "required robustness factor γ_min", "value": fmt(d.robustness_min)},
-                {"name": "force-loop rate ω = k_I/(1 + k_F) (1/s)", "value": fmt(d.force_rate)},
-                {"name": "worst-case decay rate of the linearised loop over sampled SPD B in [λ_m, λ_M], B and k frozen in time (1/s; a search, not a proof)", "value": fmt(d.decay_rate)},
+                {"name": "dissipation margin μ (smallest eigenvalue of Q38 at ρ; mixed units)", "value": fmt(chk.margins.dissipation)},
+                {"name": "dissipation margin in (ẋ, ρe) coordinates (N·s/m)", "value": fmt(chk.margins.dissipation_scaled)},
+                {"name": "robustness factor γ* (λ_M and Φ may both grow by this factor)", "value": fmt(chk.margins.robustness)},
+                {"name": "required robustness factor γ_min", "value": fmt(job.problem.design.robustness_min)},
+                {"name": "force-loop rate ω = k_I/(1 + k_F) (1/s)", "value": fmt(job.force_rate)},
+                {"name": "worst-case decay rate of the linearised loop over sampled SPD B in [λ_m, λ_M], B and k frozen in time (1/s; a search, not a proof)",
+                 "value": fmt(None if job.decay_rate is None else job.decay_rate.rate)},
             ],
-            "objective": d.objective,
-            "active_limits": ", ".join(d.active_limits) or "none",
-            "solver": d.solver or "—",
-            "sampled": d.sampled or "—",
+            "objective": texts["objective"],
+            "active_limits": texts["active_limits"],
+            "solver": texts["solver"],
+            "sampled": texts["sampled"],
         },
         "certificate": {
             "rho": fmt(cert.rho),
-            "verified": fmt(cert.verified),
+            "verified": fmt(not job.certificate_failures),
             "rtol": fmt(cert.rtol),
-            "sdot": [{"name": n, "value": fmt(v)} for n, v in cert.sdot_coefficients],
-            "failures": list(cert.failures),
+            "sdot": [{"name": str(n), "value": fmt(v)} for n, v in cert.sdot_coefficient.items()],
+            "failures": list(job.certificate_failures),
             "blocks": [
                 {
-                    "name": b.name,
-                    "description": b.description,
-                    "eigenvalues": ", ".join(fmt(v) for v in b.eigenvalues),
-                    "min": fmt(min(b.eigenvalues) if b.eigenvalues else None),
-                    "scaled_min": fmt(b.scaled_min),
-                    "positive": fmt(b.positive),
+                    "name": str(name),
+                    "description": block_description(str(name)),
+                    "eigenvalues": ", ".join(fmt(v) for v in np.sort(np.asarray(ev, dtype=float))),
+                    "min": fmt(float(np.min(ev)) if len(ev) else None),
+                    "scaled_min": fmt(_scaled_min(cert, name)),
+                    "positive": fmt(not any(f.startswith(f"{name} ") for f in job.certificate_failures)),
                 }
-                for b in cert.blocks
+                for name, ev in cert.eigenvalues.items()
             ],
         },
         "simulations": {

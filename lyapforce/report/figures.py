@@ -19,12 +19,11 @@ import matplotlib.patches  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from ..job import JobResult, RegionGrid, RunSummary  # noqa: E402
+from ..job import JobResult, RegionGrid, Run  # noqa: E402
+from ..plots import simulation_figure  # noqa: E402
 
 __all__ = ["runs_figure", "region_figure", "to_svg", "report_figures"]
 
-_CONTROLLER_LABEL = {"paper": "paper law (16)", "full": "full compensation (9)+(11)"}
-_COLORS = {"paper": "#1f5fa8", "full": "#d1731a"}
 
 
 def to_svg(fig: Figure, name: str) -> str:
@@ -49,12 +48,12 @@ def to_svg(fig: Figure, name: str) -> str:
     return buf.getvalue()
 
 
-def runs_figure(runs: Sequence[RunSummary], *, title: str = "") -> Figure:
-    """Force, normal and tangential position error, V(t) and contact state of some runs.
+def runs_figure(runs: Sequence[Run], *, title: str = "") -> Figure:
+    """The simulation figure of some runs overlaid (:func:`lyapforce.plots.simulation_figure`).
 
     Parameters
     ----------
-    runs : sequence of RunSummary
+    runs : sequence of Run
         Runs to overlay (e.g. the paper's law and full compensation in one scenario).
     title : str
         Figure title (lyapforce's text, not user input).
@@ -63,41 +62,7 @@ def runs_figure(runs: Sequence[RunSummary], *, title: str = "") -> Figure:
     -------
     Figure
     """
-    fig = Figure(figsize=(7.0, 7.0), layout="constrained")
-    axes = fig.subplots(5, 1, sharex=True, height_ratios=[3, 3, 3, 3, 1.4])
-    ax_f, ax_n, ax_t, ax_v, ax_c = axes
-    fd = None
-    for i, run in enumerate(runs):
-        tr = run.trace
-        color = _COLORS.get(run.controller, None)
-        label = _CONTROLLER_LABEL.get(run.controller, run.controller)
-        ax_f.plot(tr.t, tr.force, color=color, lw=1.3, label=label)
-        ax_n.plot(tr.t, 1e3 * np.asarray(tr.normal_error), color=color, lw=1.3)
-        ax_t.plot(tr.t, 1e3 * np.asarray(tr.tangential_error), color=color, lw=1.3)
-        if tr.lyapunov is not None:
-            v = np.asarray(tr.lyapunov, dtype=float)
-            if np.any(np.isfinite(v) & (v > 0)):
-                floor = 1e-12 * np.nanmax(v)
-                ax_v.semilogy(tr.t, np.where(v > floor, v, np.nan), color=color, lw=1.3)
-        contact = np.asarray(tr.in_contact, dtype=float)
-        ax_c.step(tr.t, contact * 0.8 + 0.1 + 0.04 * i, where="post", color=color, lw=1.2)
-        fd = tr.force_desired
-    if fd is not None:
-        ax_f.axhline(fd, color="0.3", ls="--", lw=0.9, label="$f_d$")
-    ax_f.set_ylabel("normal force (N)")
-    ax_n.set_ylabel("$n^T(x - x_\\infty)$ (mm)")
-    ax_t.set_ylabel("tangential\nerror (mm)")
-    ax_v.set_ylabel("V (J)")
-    ax_c.set_ylabel("contact")
-    ax_c.set_yticks([0.1, 0.9], ["off", "on"])
-    ax_c.set_ylim(-0.1, 1.1)
-    ax_c.set_xlabel("t (s)")
-    ax_f.legend(loc="best", fontsize=8, frameon=False)
-    for ax in axes:
-        ax.grid(True, lw=0.4, alpha=0.6)
-    if title:
-        fig.suptitle(title, fontsize=10)
-    return fig
+    return simulation_figure([run.trace for run in runs], title=title)
 
 
 def region_figure(region: RegionGrid) -> Figure:
@@ -188,7 +153,8 @@ def report_figures(job: JobResult) -> list[dict[str, str]]:
         caption = (
             f"{base}. From top: normal contact force, position error along n from the predicted "
             "equilibrium x∞ (12), tangential position error, Lyapunov function V (29) with the "
-            "certificate's ρ (the proof's function while in contact), contact state."
+            "certificate's ρ (the proof's function while in contact), penetration nᵀ(x − x0) "
+            "(contact while positive)."
         )
         out.append({"id": sc, "svg": to_svg(runs_figure(runs), sc), "caption": caption})
     if job.region is not None:

@@ -13,13 +13,19 @@ from __future__ import annotations
 import shlex
 from typing import Any
 
-from ..job import JobResult, RunSummary
+from ..job import JobResult, Run
 from ..status import ScopeGroup
 from ._format import fmt, fmt_interval
 
 __all__ = [
     "SCENARIO",
     "CONTROLLER",
+    "RUN_METRICS",
+    "CAMPAIGN_METRICS",
+    "block_description",
+    "campaign_sampled_text",
+    "design_texts",
+    "polytopic_status_text",
     "POLYTOPIC_RATE_LABEL",
     "verdict_text",
     "run_outcome",
@@ -36,6 +42,116 @@ SCENARIO = {
 }
 #: How a report names each controller.
 CONTROLLER = {"paper": "paper law (16)", "full": "full compensation (9)+(11)"}
+
+#: (attribute of lyapforce.simulate.SimulationMetrics, label, unit) shown in reports.
+RUN_METRICS: tuple[tuple[str, str, str], ...] = (
+    ("final_force_error", "final force error", "N"),
+    ("final_tangential_error", "final tangential error", "m"),
+    ("distance_to_equilibrium", "distance to x∞ (12)", "m"),
+    ("peak_force", "peak contact force", "N"),
+    ("force_overshoot", "force overshoot", "N"),
+    ("settling_time", "settling time", "s"),
+    ("contact_losses", "contact losses", ""),
+    ("contact_loss_time", "time out of contact after first contact", "s"),
+    ("max_penetration", "largest penetration", "m"),
+    ("v_nonincreasing", "V non-increasing", ""),
+)
+
+#: (attribute of lyapforce.campaign.CampaignSummary, label, unit) shown in reports.
+CAMPAIGN_METRICS: tuple[tuple[str, str, str], ...] = (
+    ("worst_final_force_error", "final force error", "N"),
+    ("worst_final_force_rel_error", "final relative force error", ""),
+    ("worst_distance_to_equilibrium", "distance to x∞ (12)", "m"),
+    ("worst_final_tangential_error", "final tangential error", "m"),
+    ("worst_force_overshoot", "force overshoot", "N"),
+    ("worst_settling_time", "settling time (runs that settled)", "s"),
+    ("unsettled", "runs that never settled", ""),
+    ("max_contact_losses", "contact losses in one run", ""),
+    ("worst_max_penetration", "largest penetration", "m"),
+    ("diverged", "diverged runs", ""),
+    ("errors", "runs that failed to start", ""),
+)
+
+#: What each certificate matrix of :class:`lyapforce.conditions.Certificate` is, by name prefix.
+_BLOCK_DESCRIPTIONS = (
+    ("P40_xe(lambda_max)", "P (40), (ẋ, e) block at the worst-case inertia B = λ_M I (6×6)"),
+    ("P40_xe(lambda_min)", "P (40), (ẋ, e) block at B = λ_m I (6×6)"),
+    ("k*P40_s", "P (40), (s_n, ṡ_n) block times k (2×2)"),
+    ("Q38", "bound of −dV/dt (38), (ẋ, e) block ⊗ I₃ at λ_M and Φ (6×6)"),
+)
+
+
+def block_description(name: str) -> str:
+    """What the certificate matrix called ``name`` is (``""`` when unknown)."""
+    return next((text for prefix, text in _BLOCK_DESCRIPTIONS if name.startswith(prefix)), "")
+
+
+def _sampled_text(v: Any) -> str:
+    delay = " with a one-sample delay" if v.delay else ""
+    state = "stable" if v.stable else "UNSTABLE"
+    return (
+        f"T = {v.sample_period:.4g} s{delay} (zero-order hold): sampled-data loop {state}, "
+        f"spectral radius {v.spectral_radius:.6g} over {v.samples} (B, k) vertices"
+    )
+
+
+def design_texts(job: JobResult) -> dict[str, str]:
+    """The design's objective, active limits, solver and sampled-data verdict, as sentences.
+
+    Parameters
+    ----------
+    job : JobResult
+        The computed job.
+
+    Returns
+    -------
+    dict
+        ``objective``, ``active_limits``, ``solver``, ``sampled``.
+    """
+    d = job.design
+    if d.sampled is not None:
+        sampled = _sampled_text(d.sampled)
+        st = d.sampled_tune
+        if st is not None and st.rounds > 1:
+            sampled += f"; k_F capped at {st.kf_max_used:.4g} to meet it ({st.rounds} designs)"
+    else:
+        sampled = d.sample_period.describe()
+    t = d.tuned
+    if t is None:
+        return {"objective": f"none: the gains were {d.source.origin}, not designed",
+                "active_limits": "none", "solver": "—", "sampled": sampled or "—"}
+    st_ = t.stats
+    return {
+        "objective": str(t.objective),
+        "active_limits": ", ".join(str(a) for a in t.active_limits) or "none",
+        "solver": f"{st_.solver}, status {st_.status}; {st_.solves} SDP solves "
+        f"({st_.inaccurate} inaccurate, {st_.failures} failed) in {st_.wall_time:.2g} s",
+        "sampled": sampled or "—",
+    }
+
+
+def polytopic_status_text(pc: Any) -> str:
+    """Solver status and the vertex set / Lyapunov family of a polytopic result (``"—"`` if none)."""
+    if pc is None:
+        return "failed"
+    return (
+        f"{pc.solver} {pc.status}; {pc.lyapunov}-dependent P over the {pc.vertices} "
+        f"inertia/stiffness box ({pc.n_constraints} vertex LMIs)"
+    )
+
+
+def campaign_sampled_text(c: Any) -> str:
+    """What a :class:`lyapforce.campaign.CampaignResult` sampled, in words."""
+    unc = c.uncertainty
+    return (
+        ("stiffness k log-uniform in [k_min, k_max], " if unc.stiffness else "")
+        + f"plane tilt up to {unc.tilt_max_deg:g}°, payload up to {unc.payload_max:g} kg, "
+        f"start offset × [{unc.start_offset_range[0]:g}, {unc.start_offset_range[1]:g}], "
+        f"tangential start offset up to {unc.tangential_offset_max:g} m; "
+        f"scenario {c.scenario!r}, controller {c.controller!r}, {c.workers} worker(s), "
+        f"{c.duration:g} s each"
+    )
+
 
 #: What the polytopic SDP's decay rate is, wherever a report prints it.
 POLYTOPIC_RATE_LABEL = {
@@ -58,7 +174,7 @@ def verdict_text(job: JobResult) -> str:
     -------
     str
     """
-    if job.design.certified and job.certificate.verified:
+    if job.certified:
         return (
             "CERTIFIED by the paper's theorem (conditions (41)–(43), re-checked) for the nonlinear "
             f"loop under the stated bounds ({job.bounds.kind}), while contact is permanent and "
@@ -67,7 +183,7 @@ def verdict_text(job: JobResult) -> str:
     return "NOT CERTIFIED: the numeric certificate does not hold for these gains."
 
 
-def run_label(run: RunSummary) -> str:
+def run_label(run: Run) -> str:
     """``"<scenario>, <controller>"`` of a run."""
     return f"{SCENARIO.get(run.scenario, run.scenario)}, {CONTROLLER.get(run.controller, run.controller)}"
 
@@ -78,24 +194,22 @@ def _ratio(value: float | None, f_d: float) -> str:
     return f" ({fmt(value / f_d)} × f_d)"
 
 
-def run_outcome(run: RunSummary) -> str:
+def run_outcome(run: Run) -> str:
     """What one run did: converged or not, contact kept or lost, peak force and overshoot.
 
     "Converged" is said only of a run that converged; a run that lost contact says so.
 
     Parameters
     ----------
-    run : RunSummary
+    run : Run
         The run.
 
     Returns
     -------
     str
     """
-    m = run.outcome
+    m = run.metrics
     state = "converged to x∞ and f_d" if run.converged else "did not converge within the run"
-    if m is None:
-        return state
     if m.diverged:
         state = f"DIVERGED ({m.divergence_reason})"
     parts = [state]
@@ -149,64 +263,67 @@ def summary_groups(job: JobResult) -> list[dict[str, Any]]:
         linearised loop and the simulations, in that order.
     """
     d, b = job.design, job.beyond
-    certified = bool(d.certified and job.certificate.verified)
+    chk, pb = d.check, job.bounds.plant
+    certified = job.certified
+    roa = None if b is None else b.attraction
+    lv = None if b is None else b.linearized
     theorem = [
         {"label": "verdict", "value": "CERTIFIED" if certified else "NOT CERTIFIED"},
         {"label": "assumptions", "value": _assumptions(job)},
-        {"label": "plant bounds λ_M, Φ (kg)", "value": f"{fmt(job.bounds.lambda_max)}, {fmt(job.bounds.phi)} ({job.bounds.kind})"},
-        {"label": "ρ window (1/s)", "value": fmt_interval(d.rho_interval)},
-        {"label": "robustness factor γ* (required γ_min)", "value": f"{fmt(d.robustness)} ({fmt(d.robustness_min)})"},
-        {"label": "force-loop rate ω = k_I/(1 + k_F) (1/s)", "value": fmt(d.force_rate)},
+        {"label": "plant bounds λ_M, Φ (kg)", "value": f"{fmt(pb.lambda_max)}, {fmt(pb.phi)} ({job.bounds.kind})"},
+        {"label": "ρ window (1/s)", "value": fmt_interval(chk.rho_interval)},
+        {"label": "robustness factor γ* (required γ_min)",
+         "value": f"{fmt(chk.margins.robustness)} ({fmt(job.problem.design.robustness_min)})"},
+        {"label": "force-loop rate ω = k_I/(1 + k_F) (1/s)", "value": fmt(job.force_rate)},
         {"label": "errata found in the paper", "value": str(sum(not e.agrees for e in job.derivation.equations))},
     ]
-    if b is not None and b.guaranteed_error is not None:
+    if roa is not None:
         theorem.append(
             {
                 "label": "guaranteed region of initial conditions (from V (29))",
-                "value": f"‖e(0)‖ ≤ {fmt(b.guaranteed_error)} m at rest (in the plane ≤ "
-                f"{fmt(b.guaranteed_error_tangential)} m), ‖ẋ(0)‖ ≤ {fmt(b.guaranteed_speed)} m/s at zero error",
+                "value": f"‖e(0)‖ ≤ {fmt(roa.guaranteed_error)} m at rest (in the plane ≤ "
+                f"{fmt(roa.guaranteed_error_tangential)} m), ‖ẋ(0)‖ ≤ {fmt(roa.guaranteed_speed)} m/s at zero error",
             }
         )
     elif b is not None:
         theorem.append({"label": "guaranteed region of initial conditions", "value": "none (no ρ window)"})
     if not certified:
-        if b is not None:
+        if b is not None and lv is not None:
             theorem.append(
                 {
                     "label": "linearised loop over the ranges",
-                    "value": ("stable" if b.linearized_stable else "UNSTABLE")
-                    + f" (max Re λ = {fmt(b.max_real_part)} 1/s; {b.linearized_scope.short()})",
+                    "value": ("stable" if lv.stable else "UNSTABLE")
+                    + f" (max Re λ = {fmt(lv.max_real_part)} 1/s; {b.linearized_scope.short()})",
                 }
             )
         theorem.append({"label": "nearest certified gains", "value": repair_command(job)})
 
     linear: list[dict[str, str]] = []
-    if b is not None:
+    if b is not None and lv is not None:
+        pc = b.polytopic
         linear = [
             {"label": f"share of the exactly stable (k_P, k_D) grid that (41)–(43) certify ({b.exact_scope.short()})",
-             "value": f"{fmt(100.0 * b.certified_share, 3)} %"},
+             "value": f"{fmt(100.0 * b.comparison.certified_share, 3)} %"},
             {"label": f"linearised loop at the chosen gains ({b.linearized_scope.short()})",
-             "value": f"{'stable' if b.linearized_stable else 'UNSTABLE'}, max Re λ = {fmt(b.max_real_part)} 1/s"},
+             "value": f"{'stable' if lv.stable else 'UNSTABLE'}, max Re λ = {fmt(lv.max_real_part)} 1/s"},
             {"label": POLYTOPIC_RATE_LABEL.get(b.polytopic_scope.inertia, POLYTOPIC_RATE_LABEL["isotropic"]) + " (1/s)",
-             "value": fmt(b.polytopic_decay_rate)},
+             "value": fmt(pc.alpha if pc is not None and pc.certified else None)},
             {"label": f"largest stable sample period T, zero-order hold ({b.sampled_scope.short()}) (s)",
-             "value": fmt(b.max_period)},
+             "value": fmt(None if b.period_limit is None else b.period_limit.max_period)},
         ]
 
     sims = [{"label": f"simulation: {run_label(run)}", "value": run_outcome(run)} for run in job.runs]
     if job.campaign is not None:
         c = job.campaign
-        worst = {m.name: m for m in c.worst}
-        over = worst.get("force overshoot")
-        losses = worst.get("contact losses in one run")
+        sm = c.summary
         f_d = float(job.problem.task.force)
-        value = f"{c.successes} of {c.runs} runs succeeded"
-        if c.peak_force is not None:
-            value += f"; worst peak force {fmt(c.peak_force)} N{_ratio(c.peak_force, f_d)}"
-        if over is not None and over.value is not None:
-            value += f"; worst overshoot {fmt(over.value)} N{_ratio(float(over.value), f_d)}"
-        if losses is not None:
-            value += f"; most contact losses in one run: {fmt(losses.value)}"
+        peaks = [r.metrics.peak_force for r in c.runs if r.metrics is not None]
+        value = f"{sm.successes} of {sm.runs} runs succeeded"
+        if peaks:
+            value += f"; worst peak force {fmt(max(peaks))} N{_ratio(max(peaks), f_d)}"
+        if sm.worst_force_overshoot is not None:
+            value += f"; worst overshoot {fmt(sm.worst_force_overshoot)} N{_ratio(sm.worst_force_overshoot, f_d)}"
+        value += f"; most contact losses in one run: {sm.max_contact_losses}"
         sims.append({"label": "campaign over sampled uncertainty", "value": value})
     if not job.runs and job.campaign is None:
         sims.append({"label": "simulations", "value": "none were run"})
