@@ -82,7 +82,17 @@ _BLOCK_DESCRIPTIONS = (
 
 
 def block_description(name: str) -> str:
-    """What the certificate matrix called ``name`` is (``""`` when unknown)."""
+    """What the certificate matrix called ``name`` is (``""`` when unknown).
+
+    Parameters
+    ----------
+    name : str
+        A key of :attr:`lyapforce.conditions.Certificate.eigenvalues`.
+
+    Returns
+    -------
+    str
+    """
     return next((text for prefix, text in _BLOCK_DESCRIPTIONS if name.startswith(prefix)), "")
 
 
@@ -131,7 +141,17 @@ def design_texts(job: JobResult) -> dict[str, str]:
 
 
 def polytopic_status_text(pc: Any) -> str:
-    """Solver status and the vertex set / Lyapunov family of a polytopic result (``"—"`` if none)."""
+    """Solver status and the vertex set / Lyapunov family of a polytopic result.
+
+    Parameters
+    ----------
+    pc : PolytopicCertificate or None
+        :func:`lyapforce.polytopic.max_decay_rate`'s result (None: the SDP failed).
+
+    Returns
+    -------
+    str
+    """
     if pc is None:
         return "failed"
     return (
@@ -141,7 +161,17 @@ def polytopic_status_text(pc: Any) -> str:
 
 
 def campaign_sampled_text(c: Any) -> str:
-    """What a :class:`lyapforce.campaign.CampaignResult` sampled, in words."""
+    """What a campaign sampled, in words.
+
+    Parameters
+    ----------
+    c : CampaignResult
+        :class:`lyapforce.campaign.CampaignResult`.
+
+    Returns
+    -------
+    str
+    """
     unc = c.uncertainty
     return (
         ("stiffness k log-uniform in [k_min, k_max], " if unc.stiffness else "")
@@ -184,7 +214,17 @@ def verdict_text(job: JobResult) -> str:
 
 
 def run_label(run: Run) -> str:
-    """``"<scenario>, <controller>"`` of a run."""
+    """``"<scenario>, <controller>"`` of a run.
+
+    Parameters
+    ----------
+    run : Run
+        The run.
+
+    Returns
+    -------
+    str
+    """
     return f"{SCENARIO.get(run.scenario, run.scenario)}, {CONTROLLER.get(run.controller, run.controller)}"
 
 
@@ -225,7 +265,17 @@ def run_outcome(run: Run) -> str:
 
 
 def repair_command(job: JobResult) -> str:
-    """The ``lyapforce repair`` command that finds the nearest certified gains for the job's problem."""
+    """The ``lyapforce repair`` command that finds the nearest certified gains for the job's problem.
+
+    Parameters
+    ----------
+    job : JobResult
+        The computed job.
+
+    Returns
+    -------
+    str
+    """
     g = job.design.gains
     src = job.source
     arg = "" if src == "built-in default" else (
