@@ -108,6 +108,7 @@ __all__ = [
     "default_command",
     "job_document",
     "job_document_schema",
+    "write_document_schema",
     "SCHEMA_PATH",
 ]
 
@@ -1027,3 +1028,24 @@ def job_document_schema() -> dict[str, Any]:
 
 #: Where the shipped schema of ``report.json`` lives.
 SCHEMA_PATH = Path(__file__).parent / "data" / "report.schema.json"
+
+
+def write_document_schema(path: Path = SCHEMA_PATH) -> Path:
+    """Write :func:`job_document_schema` to ``path`` (the shipped ``report.schema.json``).
+
+    Run after changing a result type that ``report.json`` contains; a test fails until the
+    shipped file matches the code.
+
+    Parameters
+    ----------
+    path : Path
+        Target file (default: the package's ``data/report.schema.json``).
+
+    Returns
+    -------
+    Path
+    """
+    import json
+
+    path.write_text(json.dumps(job_document_schema(), indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+    return path
