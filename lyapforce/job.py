@@ -32,7 +32,8 @@ and its certificate), each simulation's :class:`~lyapforce.simulate.SimulationSu
 :class:`~lyapforce.campaign.CampaignResult`, the beyond-the-paper results of
 :mod:`lyapforce.linear`, :mod:`lyapforce.polytopic`, :mod:`lyapforce.attraction` and
 :mod:`lyapforce.sampled` — plus down-sampled traces (:class:`lyapforce.plots.Trace`) and the
-region grid; each carries its :class:`~lyapforce.status.Scope`. It serialises with
+region grid. The verdict (:attr:`JobResult.scope`), each run and each beyond-the-paper result
+carry a :class:`~lyapforce.status.Scope` saying what they cover. It serialises with
 :func:`lyapforce.spec.to_dict`; :func:`job_document` is the ``report.json`` document. The
 report's wording lives in :mod:`lyapforce.report.wording`.
 """
