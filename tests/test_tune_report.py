@@ -103,3 +103,16 @@ def test_tune_headline_states_scope_assumptions_and_the_guaranteed_region():
     roa = region_of_attraction(run.gains, run.plant, problem.environment, 0.05, task=problem.task)
     assert f"‖e(0)‖ ≤ {roa.guaranteed_error:.6g} m at rest" in head
     assert "peak contact forces" in head  # where to get the simulations' evidence
+
+
+def test_tune_json_carries_the_scope_of_its_verdict_and_decay_rate():
+    import json
+
+    result = runner.invoke(app, ["tune", str(POINT), "--json", "-q"])
+    assert result.exit_code == 0, result.output
+    doc = json.loads(result.stdout)
+    assert doc["scope"]["loop"] == "nonlinear" and doc["scope"]["bounds"] == "given"
+    assert doc["decay_rate_scope"] == {
+        "loop": "linearised", "inertia": "any SPD", "parameters": "frozen", "time": "continuous",
+        "evidence": "sampled search", "bounds": None, "contact": "permanent",
+    }

@@ -15,7 +15,7 @@ from pathlib import Path
 import typer
 
 from ..spec import to_dict
-from ..status import BoundsKind, SamplePeriodStatus
+from ..status import LINEAR_SEARCH_ANY_SPD, BoundsKind, SamplePeriodStatus, theorem_scope
 from ..workflow import Design, design
 from ._common import emit_json, guarded, load_problem_arg
 
@@ -59,8 +59,6 @@ def render_headline(run: Design, roa=None, e_max: float | None = None) -> str:  
     -------
     str
     """
-    from ..status import theorem_scope
-
     lines = [
         f"verdict: {'CERTIFIED' if run.certified else 'NOT certified'} — {theorem_scope(run.bounds.kind).describe()}",
     ]
@@ -241,6 +239,8 @@ def tune_json(run: Design) -> dict:
         "gains": to_dict(run.gains),
         "rho": run.rho,
         "certified": run.certified,
+        "scope": to_dict(theorem_scope(run.bounds.kind)),
+        "decay_rate_scope": to_dict(LINEAR_SEARCH_ANY_SPD),
         "gain_source": run.source,
         "force_rate": r.force_rate,
         "force_rate_max": r.force_rate_max,
