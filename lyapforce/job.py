@@ -426,8 +426,16 @@ def _timed(timings: list[tuple[str, float]], name: str, fn: Callable[[], T]) -> 
 def default_command(source: str | None) -> str:
     """The ``lyapforce report`` command line that reproduces a report of ``source``.
 
-    ``source`` is a problem file, ``"built-in default"`` (no file argument), or None when the
-    problem was built in Python (the file argument is then a placeholder).
+    Parameters
+    ----------
+    source : str or None
+        A problem file, ``"built-in default"`` (no file argument), or None when the problem
+        was built in Python (the file argument is then a placeholder).
+
+    Returns
+    -------
+    str
+        The command line.
     """
     import shlex
 
