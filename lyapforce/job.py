@@ -84,6 +84,7 @@ from .status import (
     BoundsKind,
     GainSource,
     Scope,
+    TimeModel,
     Verdict,
     theorem_scope,
 )
@@ -524,7 +525,9 @@ def _runs_stage(
             robot=robot,
             duration=settings.duration,
         )
-        out.append(Run(summary=res.summary, trace=trace_of(res, settings.trace_points)))
+        # A digital controller (T > 0) is simulated as such: the run's scope says so.
+        scope = SIMULATED if res.summary.sample_period == 0 else dataclasses.replace(SIMULATED, time=TimeModel.SAMPLED)
+        out.append(Run(summary=res.summary, trace=trace_of(res, settings.trace_points), scope=scope))
         progress.advance()
     return tuple(out)
 

@@ -329,7 +329,7 @@ class Scope:
         parts = [f"{self.evidence.meaning}", f"for {self.loop.meaning}", self.inertia.meaning]
         if self.evidence is not Evidence.SIMULATED:
             parts.append("k in [k_min, k_max]")
-        parts.append(self.parameters.meaning)
+            parts.append(self.parameters.meaning)
         parts.append(self.time.meaning)
         parts.append(
             "contact assumed permanent" if self.contact == "permanent" else f"contact {self.contact}"

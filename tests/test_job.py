@@ -357,3 +357,14 @@ def test_runs_carry_the_simulation_s_metrics(job: JobResult):
     assert c is not None
     peak = max(r.metrics.peak_force for r in c.runs if r.metrics is not None)
     assert peak > 0 and job_document(job)["campaign"]["peak_force"] == peak
+
+
+def test_simulation_scope_names_the_digital_controller(job: JobResult):
+    """The runs use the problem's controller period; their scope says sampled when T > 0."""
+    from lyapforce.status import Evidence, TimeModel
+
+    T = job.problem.simulation.sample_period
+    for run in job.runs:
+        assert run.summary.sample_period == T
+        assert run.scope.evidence is Evidence.SIMULATED and not run.scope.covers_robot
+        assert run.scope.time is (TimeModel.SAMPLED if T > 0 else TimeModel.CONTINUOUS)

@@ -613,3 +613,11 @@ def test_not_certified_summary_gives_the_linearised_verdict_and_the_repair_comma
     assert "linearised loop over the ranges UNSTABLE (max Re λ = 2.5 1/s" in theorem
     assert "nearest certified gains lyapforce repair examples/point_mass.toml --kp 100 --kd 10 --kf 0 --ki 5" in theorem
     assert "guaranteed region of initial conditions none (no ρ window)" in theorem
+
+
+def test_certificate_and_simulation_sections_state_their_scope(html: str, job: JobResult):
+    text = _flat_html_text(html)
+    cert = text[text.index("6. Certificate"):text.index("7. Simulations")]
+    assert f"Scope: {job.scope.describe()}" in cert
+    sims = text[text.index("7. Simulations"):text.index("8. Certified region")]
+    assert "Scope: observed in simulation of particular runs, not a proof" in sims

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..job import Beyond, JobResult, Run
+from ..status import SIMULATED
 from ._format import fmt, fmt_interval, fmt_vec
 from .wording import (
     CAMPAIGN_METRICS,
@@ -320,6 +321,7 @@ def build_context(job: JobResult) -> dict[str, Any]:
     return {
         "summary": summary_groups(job),
         "scope": job.scope.describe(),
+        "simulation_scope": (job.runs[0].scope if job.runs else SIMULATED).describe(),
         "sections": [{"id": i, "title": t} for i, t in SECTIONS],
         "name": job.problem.name,
         "description": job.problem.description,

@@ -162,6 +162,8 @@ Gains #d.design.origin\; certified: *#d.design.certified*.
 *Digital controller:* #d.design.sampled.
 
 = Certificate
+#text(8.5pt, fill: luma(70))[Scope: #d.scope]
+
 $rho$ = #d.certificate.rho 1/s. Each matrix $M$ below is evaluated at the worst-case inertia
 and stiffness and its eigenvalues are computed with `numpy.linalg.eigvalsh`; it counts as
 positive definite when its diagonal is positive and the smallest eigenvalue of the unit-free
@@ -187,6 +189,8 @@ Verified: *#d.certificate.verified*.
 = Simulations
 The arm with the designed gains, contact force from the unilateral plane (8). The paper's law
 (16) is compared with the full-compensation parallel law (9)+(11).
+
+#text(8.5pt, fill: luma(70))[Scope: #d.simulation_scope]
 #{
   let t = d.simulations.table
   table(
