@@ -124,7 +124,7 @@ def unsupported_reason(robot: Any) -> str | None:
 
     Parameters
     ----------
-    robot : RobotLike
+    robot : Robot
         The arm model of the run.
     """
     from .robots import PinocchioRobot, PointRobot

@@ -15,11 +15,15 @@ from pathlib import Path
 import typer
 
 from ..spec import to_dict
-from ..status import BoundsKind, SamplePeriodStatus
+from ..status import LINEAR_SEARCH_ANY_SPD, BoundsKind, SamplePeriodStatus, theorem_scope
 from ..workflow import Design, design
 from ._common import emit_json, guarded, load_problem_arg
 
-__all__ = ["register", "render_tune", "tune_command", "tune_json", "write_tune_report"]
+__all__ = ["register", "render_tune", "render_headline", "guaranteed_region", "tune_command", "tune_json",
+           "write_tune_report", "REPORT_JSON"]
+
+#: File name of the machine-readable job result written beside the HTML and PDF reports.
+REPORT_JSON = "report.json"
 
 
 def _g(v: float) -> str:
@@ -39,15 +43,82 @@ def _sampled_line(d: Design) -> str:
     return text
 
 
-def render_tune(run: Design) -> str:
+def render_headline(run: Design, roa=None, e_max: float | None = None) -> str:  # noqa: ANN001
+    """The verdict with its scope, the assumptions and the guaranteed region of initial conditions.
+
+    Parameters
+    ----------
+    run : Design
+        The design.
+    roa : RegionOfAttraction, optional
+        :func:`lyapforce.attraction.region_of_attraction` of the design (None: not computed).
+    e_max : float, optional
+        The error radius over which Φ holds, m.
+
+    Returns
+    -------
+    str
+    """
+    lines = [
+        f"verdict: {'CERTIFIED' if run.certified else 'NOT certified'} — {theorem_scope(run.bounds.kind).describe()}",
+    ]
+    if roa is not None:
+        lines.append(
+            f"  guaranteed region (from V (29), ‖e‖ ≤ e_max = {_g(e_max)} m): ‖e(0)‖ ≤ "
+            f"{_g(roa.guaranteed_error)} m at rest (in the plane ≤ {_g(roa.guaranteed_error_tangential)} m), "
+            f"‖ẋ(0)‖ ≤ {_g(roa.guaranteed_speed)} m/s at zero error"
+        )
+    lines.append(
+        "  assumptions: contact permanent, force integral starting at zero, B varying within the "
+        f"bounds ({run.bounds.kind}), continuous-time theorem"
+        + ("" if run.sample_period is SamplePeriodStatus.CONTINUOUS else f"; sample period: {run.sample_period}")
+    )
+    lines.append(
+        "  simulations: not run by tune; `lyapforce tune … --report DIR` (or `lyapforce simulate`) "
+        "shows peak contact forces, overshoot and contact losses."
+    )
+    return "\n".join(lines)
+
+
+def guaranteed_region(run: Design):  # noqa: ANN201 - RegionOfAttraction or None
+    """The region of attraction of a certified design, or None (not certified, or no ρ window).
+
+    Parameters
+    ----------
+    run : Design
+        The design.
+
+    Returns
+    -------
+    (RegionOfAttraction, float) or None
+        The region and the e_max (m) it was computed for.
+    """
+    import dataclasses
+
+    from ..attraction import region_of_attraction
+    from ..errors import LyapforceError
+    from ..spec import Workspace
+
+    ws = run.problem.workspace
+    e_max = float(next(f.default for f in dataclasses.fields(Workspace) if f.name == "e_max")) if ws is None else float(ws.e_max)
+    try:
+        return region_of_attraction(run.gains, run.plant, run.problem.environment, e_max, task=run.problem.task), e_max
+    except LyapforceError:
+        return None
+
+
+def render_tune(run: Design, region=None) -> str:  # noqa: ANN001
     """Human-readable summary of a tuned :class:`~lyapforce.workflow.Design`.
 
-    Gains, ρ, margins, objective, active limits, the sample-period verdict.
+    The headline (verdict, scope, assumptions, guaranteed region), then gains, ρ, margins,
+    objective, active limits, the sample-period verdict.
 
     Parameters
     ----------
     run : Design
         The design (its gains tuned: ``run.tuned`` is set).
+    region : (RegionOfAttraction, float), optional
+        :func:`guaranteed_region` of the design, for the headline.
 
     Returns
     -------
@@ -58,7 +129,10 @@ def render_tune(run: Design) -> str:
     m = r.check.margins
     lim = r.limits
     kmin, kmax = r.stiffness
+    roa, e_max = region if region is not None else (None, None)
     lines = [
+        render_headline(run, roa, e_max),
+        "",
         f"problem: {run.problem.name}",
         f"bounds ({run.bounds.kind}): λ_M = {_g(b.lambda_max)} kg, Φ = {_g(b.phi)} kg"
         + ("" if b.lambda_min is None else f", λ_m = {_g(b.lambda_min)} kg")
@@ -77,7 +151,8 @@ def render_tune(run: Design) -> str:
         "  (the design's ρ; `lyapforce check` picks ρ by max-min relative slack — give it --rho "
         f"{_g(r.rho)} to reproduce these margins)",
         f"force-loop rate ω = k_I/(1+k_F) = {_g(r.force_rate)} 1/s (largest certified: {_g(r.force_rate_max)} 1/s)",
-        f"worst-case linearised decay rate = {_g(r.decay_rate.rate)} 1/s ({r.decay_rate.samples} samples; {r.decay_rate.note})",
+        f"worst-case linearised decay rate = {_g(r.decay_rate.rate)} 1/s ({r.decay_rate.samples} samples; {r.decay_rate.note}; "
+        "linearised loop, B and k frozen in time: not a rate for the robot)",
         f"dissipation margin μ = {_g(m.dissipation)} (mixed units); scaled μ_s = {_g(m.dissipation_scaled)} N·s/m",
         f"robustness γ* = {_g(m.robustness)} (required >= {_g(r.robustness_required)})",
         "",
@@ -115,7 +190,9 @@ def tune_command(
         False, "--continuous", help="Ignore simulation.sample_period: design for continuous time."
     ),
     report: Path | None = typer.Option(  # noqa: B008 - typer idiom
-        None, "--report", help="Also run the main job and write DIR/report.html and DIR/report.pdf."
+        None, "--report",
+        help="Also run the main job and write DIR/report.html, DIR/report.pdf and DIR/report.json "
+        "(the machine-readable job result; schema: lyapforce/data/report.schema.json).",
     ),
 ) -> None:
     """Design certified gains: maximise the force-loop rate, then the dissipation margin."""
@@ -132,11 +209,13 @@ def tune_command(
     if as_json:
         emit_json(tune_json(run))
     else:
-        typer.echo(render_tune(run))
+        typer.echo(render_tune(run, guaranteed_region(run)))
     if report is not None:
         files = write_tune_report(run, report, problem_file=problem_file, quiet=quiet)
         # With --json, stdout holds only the JSON document: the paths go to stderr.
-        typer.echo(f"report written to {files.html} and {files.pdf}", err=as_json)
+        typer.echo(
+            f"report written to {files.html}, {files.pdf} and {Path(report) / REPORT_JSON}", err=as_json
+        )
 
 
 def tune_json(run: Design) -> dict:
@@ -160,6 +239,8 @@ def tune_json(run: Design) -> dict:
         "gains": to_dict(run.gains),
         "rho": run.rho,
         "certified": run.certified,
+        "scope": to_dict(theorem_scope(run.bounds.kind)),
+        "decay_rate_scope": to_dict(LINEAR_SEARCH_ANY_SPD),
         "gain_source": run.source,
         "force_rate": r.force_rate,
         "force_rate_max": r.force_rate_max,
@@ -204,7 +285,9 @@ def write_tune_report(
     run : Design
         The bounds and design of :func:`lyapforce.workflow.design` (not computed again).
     out_dir : Path
-        Folder for ``report.html`` and ``report.pdf`` (created when missing).
+        Folder for ``report.html``, ``report.pdf`` and ``report.json`` (created when missing);
+        ``report.json`` is :func:`lyapforce.job.job_document`, valid against
+        ``lyapforce/data/report.schema.json``.
     problem_file : Path, optional
         The problem file, for the reproducing command (None: the built-in default).
     quiet : bool
@@ -216,7 +299,9 @@ def write_tune_report(
     -------
     ReportFiles
     """
-    from ..job import run_job
+    import json
+
+    from ..job import job_document, run_job
     from ..report import write_reports
 
     source = "built-in default" if problem_file is None else str(problem_file)
@@ -225,7 +310,10 @@ def write_tune_report(
         run.problem, show_progress=False if quiet else None, quick=quick, source=source, command=command,
         designed=run,
     )
-    return write_reports(job, out_dir)
+    files = write_reports(job, out_dir)
+    doc = json.dumps(job_document(job), indent=2, allow_nan=False, ensure_ascii=False)
+    (Path(out_dir) / REPORT_JSON).write_text(doc + "\n", encoding="utf-8")
+    return files
 
 
 def register(app: typer.Typer) -> None:
