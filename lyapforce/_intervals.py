@@ -1,0 +1,377 @@
+r"""Ball-arithmetic kinematics and dynamics of a 3-joint arm, for :mod:`lyapforce.proof`.
+
+Everything here is evaluated with python-flint's ``arb`` balls (midpoint, radius, outward
+rounding in every operation), so that each result encloses the exact value for *every*
+joint configuration in the input box. The arm is described by the Pinocchio model's own
+parameters (:class:`Chain`: joint placements, axes, link inertias, armature, operational
+frame), so any model that :class:`lyapforce.robots.PinocchioRobot` accepts can be enclosed.
+
+With ``z_k`` the world axis and ``o_k`` the world origin of joint ``k``, ``p`` the
+operational point and ``c_j`` the centre of mass of body ``j``:
+
+.. math::
+
+    J_{:,k} = z_k \times (p - o_k) \ \text{(revolute)},\qquad J_{:,k} = z_k \ \text{(prismatic)},
+
+    B_Q = \sum_j m_j J_{v,j}^T J_{v,j} + J_{\omega,j}^T R_j I_j R_j^T J_{\omega,j}
+          + \operatorname{diag}(\text{armature}),
+
+the velocity Jacobians of body ``j`` taken over the joints that support it. A point or
+vector attached to body ``j`` moves with ``q_k`` (``k`` supporting ``j``) by
+``∂a/∂q_k = z_k × (a − o_k)`` (point), ``z_k × a`` (vector) for a revolute joint and
+``z_k`` (point), 0 (vector) for a prismatic one; ``∂J/∂q`` and ``∂B_Q/∂q`` follow by the
+product rule. The same formulas evaluated in floating point are checked against
+Pinocchio's ``computeFrameJacobian``, ``getFrameJacobianTimeVariation``, ``crba`` and
+``computeCoriolisMatrix`` in the tests.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from flint import arb, arb_mat
+
+from .errors import RobotModelError
+
+__all__ = ["Chain", "chain_from_pinocchio", "Vec", "Kinematics"]
+
+Vec = list  # a list of three arb balls
+
+
+# --------------------------------------------------------------------------- rounding
+def up(x: arb) -> float:
+    """A float >= every point of the ball ``x`` (+inf when ``x`` is not finite)."""
+    if not x.is_finite():
+        return math.inf
+    u = x.upper()
+    f = float(u.mid()) + 2.0 * float(u.rad())
+    while not (arb(f) >= u):
+        f = math.nextafter(f, math.inf)
+    return f
+
+
+def down(x: arb) -> float:
+    """A float <= every point of the ball ``x`` (-inf when ``x`` is not finite)."""
+    return -up(-x)
+
+
+def hull(lo: float, hi: float) -> arb:
+    """The smallest ball this module builds that contains the interval ``[lo, hi]``."""
+    return arb(lo).union(arb(hi))
+
+
+# --------------------------------------------------------------------------- small algebra
+def _cross(a: Vec, b: Vec) -> Vec:
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def _sub(a: Vec, b: Vec) -> Vec:
+    return [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+
+
+def _add(a: Vec, b: Vec) -> Vec:
+    return [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+
+
+def _matvec(R: arb_mat, v: Vec) -> Vec:
+    return [R[i, 0] * v[0] + R[i, 1] * v[1] + R[i, 2] * v[2] for i in range(3)]
+
+
+def _cols(cols: list[Vec]) -> arb_mat:
+    """3×n matrix whose columns are ``cols``."""
+    return arb_mat([[c[i] for c in cols] for i in range(3)])
+
+
+def _skew(z: Vec) -> arb_mat:
+    zero = arb(0)
+    return arb_mat([[zero, -z[2], z[1]], [z[2], zero, -z[0]], [-z[1], z[0], zero]])
+
+
+
+def _zero() -> Vec:
+    return [arb(0), arb(0), arb(0)]
+
+
+# --------------------------------------------------------------------------- the chain
+@dataclass(frozen=True, eq=False)
+class Chain:
+    """The parameters of a 3-joint Pinocchio model that its kinematics and ``B_Q`` need.
+
+    Attributes
+    ----------
+    parent : tuple of int
+        Parent joint index (0-2) of each joint, -1 for the base.
+    R_place, p_place : tuple of (3, 3) / (3,) ndarray
+        Placement of each joint frame in its parent's frame (``model.jointPlacements``).
+    axis : tuple of (3,) ndarray
+        Unit axis of each joint in its own frame.
+    revolute : tuple of bool
+        Revolute (True) or prismatic (False).
+    mass, lever, inertia : per joint
+        Body mass (kg), centre of mass in the joint frame (m), rotational inertia about the
+        centre of mass in the joint frame (kg m²), as in ``model.inertias``.
+    armature : (3,) ndarray
+        Rotor inertia added to the diagonal of ``B_Q`` (kg m² or kg).
+    frame_joint : int
+        Joint (0-2) carrying the operational frame.
+    p_frame : (3,) ndarray
+        Origin of the operational frame in that joint's frame, m.
+    """
+
+    parent: tuple[int, int, int]
+    R_place: tuple[np.ndarray, ...]
+    p_place: tuple[np.ndarray, ...]
+    axis: tuple[np.ndarray, ...]
+    revolute: tuple[bool, bool, bool]
+    mass: tuple[float, float, float]
+    lever: tuple[np.ndarray, ...]
+    inertia: tuple[np.ndarray, ...]
+    armature: np.ndarray
+    frame_joint: int
+    p_frame: np.ndarray
+
+    def support(self, j: int) -> tuple[int, ...]:
+        """Joints that move body ``j`` (its ancestors and itself), base first."""
+        out = []
+        while j >= 0:
+            out.append(j)
+            j = self.parent[j]
+        return tuple(reversed(out))
+
+
+def chain_from_pinocchio(model, frame_id: int) -> Chain:  # noqa: ANN001 - pinocchio.Model
+    """Read a :class:`Chain` from a 3-joint Pinocchio model and its operational frame.
+
+    Raises
+    ------
+    RobotModelError
+        If a joint is neither a revolute joint about an axis through its origin nor a
+        prismatic joint (its motion subspace is read from Pinocchio at q = 0).
+    """
+    parent, Rp, pp, axes, rev, mass, lever, inertia = [], [], [], [], [], [], [], []
+    for i in range(1, 4):
+        jm = model.joints[i]
+        jd = jm.createData()
+        jm.calc(jd, np.zeros(jm.nq))
+        S = np.asarray(jd.S, dtype=float).reshape(6)
+        lin, ang = S[:3], S[3:]
+        if np.linalg.norm(ang) > 1e-12 and np.linalg.norm(lin) <= 1e-12:
+            rev.append(True)
+            axes.append(ang / np.linalg.norm(ang))
+        elif np.linalg.norm(ang) <= 1e-12 and np.linalg.norm(lin) > 1e-12:
+            rev.append(False)
+            axes.append(lin / np.linalg.norm(lin))
+        else:
+            raise RobotModelError(
+                f"joint {model.names[i]!r} ({jm.shortname()}) is neither revolute nor prismatic; "
+                "the proven bounds support only those."
+            )
+        parent.append(int(model.parents[i]) - 1)
+        Rp.append(np.array(model.jointPlacements[i].rotation, dtype=float))
+        pp.append(np.array(model.jointPlacements[i].translation, dtype=float))
+        inert = model.inertias[i]
+        mass.append(float(inert.mass))
+        lever.append(np.array(inert.lever, dtype=float))
+        inertia.append(np.array(inert.inertia, dtype=float))
+    fr = model.frames[frame_id]
+    return Chain(
+        parent=tuple(parent),  # type: ignore[arg-type]
+        R_place=tuple(Rp),
+        p_place=tuple(pp),
+        axis=tuple(axes),
+        revolute=tuple(rev),  # type: ignore[arg-type]
+        mass=tuple(mass),  # type: ignore[arg-type]
+        lever=tuple(lever),
+        inertia=tuple(inertia),
+        armature=np.array(model.armature, dtype=float).reshape(3),
+        frame_joint=int(fr.parentJoint) - 1,
+        p_frame=np.array(fr.placement.translation, dtype=float),
+    )
+
+
+def _amat(A: np.ndarray) -> arb_mat:
+    return arb_mat([[float(v) for v in row] for row in np.asarray(A, dtype=float)])
+
+
+def _avec(v: np.ndarray) -> Vec:
+    return [arb(float(c)) for c in v]
+
+
+# --------------------------------------------------------------------------- evaluation
+@dataclass(frozen=True, eq=False)
+class Kinematics:
+    """Enclosures over a joint box (each an arb ball or ball matrix).
+
+    Attributes
+    ----------
+    p : list of 3 arb
+        Operational point, m.
+    J : arb_mat (3, 3)
+        Translational Jacobian ``∂p/∂q``.
+    dJ : tuple of 3 arb_mat, optional
+        ``∂J/∂q_k``.
+    M : arb_mat, optional
+        Joint-space inertia ``B_Q``.
+    dM : tuple of 3 arb_mat, optional
+        ``∂B_Q/∂q_k``.
+    """
+
+    p: Vec
+    J: arb_mat
+    dJ: tuple[arb_mat, arb_mat, arb_mat] | None = None
+    M: arb_mat | None = None
+    dM: tuple[arb_mat, arb_mat, arb_mat] | None = None
+
+
+class ChainEvaluator:
+    """Evaluates a :class:`Chain` in ball arithmetic (constants converted once)."""
+
+    def __init__(self, chain: Chain) -> None:
+        self.c = chain
+        self.R_place = [_amat(R) for R in chain.R_place]
+        self.p_place = [_avec(p) for p in chain.p_place]
+        self.axis = [_avec(a) for a in chain.axis]
+        self.K = [_amat(_np_skew(a)) for a in chain.axis]
+        self.K2 = [_amat(_np_skew(a) @ _np_skew(a)) for a in chain.axis]
+        self.lever = [_avec(v) for v in chain.lever]
+        self.inertia = [_amat(I) for I in chain.inertia]
+        self.mass = [arb(m) for m in chain.mass]
+        self.p_frame = _avec(chain.p_frame)
+        self.support = [chain.support(j) for j in range(3)]
+        self.eye = arb_mat([[1, 0, 0], [0, 1, 0], [0, 0, 1]])
+
+    # -- placements
+    def _frames(self, q: Vec) -> tuple[list[arb_mat], list[Vec], list[Vec]]:
+        """World rotation, origin and axis of each joint frame."""
+        c = self.c
+        Rw: list[arb_mat] = [None] * 3  # type: ignore[list-item]
+        ow: list[Vec] = [None] * 3  # type: ignore[list-item]
+        zw: list[Vec] = [None] * 3  # type: ignore[list-item]
+        for i in range(3):
+            par = c.parent[i]
+            if par < 0:
+                Rpar, opar = self.eye, _zero()
+            else:
+                Rpar, opar = Rw[par], ow[par]
+            Rpre = Rpar * self.R_place[i]
+            o = _add(opar, _matvec(Rpar, self.p_place[i]))
+            z = _matvec(Rpre, self.axis[i])
+            if c.revolute[i]:
+                s, co = q[i].sin_cos()
+                # Rodrigues: R(θ) = I + sin θ K + (1 − cos θ) K², K = [a]×
+                Rj = self.eye + self.K[i] * s + self.K2[i] * (1 - co)
+                Rw[i] = Rpre * Rj
+            else:
+                Rw[i] = Rpre
+                o = _add(o, [z[0] * q[i], z[1] * q[i], z[2] * q[i]])
+            ow[i], zw[i] = o, z
+        return Rw, ow, zw
+
+    def _dpoint(self, k: int, a: Vec, body: int, ow: list[Vec], zw: list[Vec]) -> Vec:
+        """∂a/∂q_k for a point ``a`` attached to ``body``."""
+        if k not in self.support[body]:
+            return _zero()
+        if self.c.revolute[k]:
+            return _cross(zw[k], _sub(a, ow[k]))
+        return list(zw[k])
+
+    def _dvector(self, k: int, v: Vec, body: int, zw: list[Vec]) -> Vec:
+        """∂v/∂q_k for a free vector ``v`` attached to ``body``."""
+        if k not in self.support[body] or not self.c.revolute[k]:
+            return _zero()
+        return _cross(zw[k], v)
+
+    def _point_jacobian(self, a: Vec, body: int, ow: list[Vec], zw: list[Vec]) -> list[Vec]:
+        return [self._dpoint(k, a, body, ow, zw) for k in range(3)]
+
+    def fk(self, q: Vec) -> Vec:
+        """Operational point only."""
+        Rw, ow, _ = self._frames(q)
+        f = self.c.frame_joint
+        return _add(ow[f], _matvec(Rw[f], self.p_frame))
+
+    def evaluate(self, q: Vec, *, derivatives: bool = True, inertia: bool = True) -> Kinematics:
+        """Enclosures of ``p``, ``J`` (and ``∂J/∂q``, ``B_Q``, ``∂B_Q/∂q``) over the box ``q``."""
+        c = self.c
+        Rw, ow, zw = self._frames(q)
+        f = c.frame_joint
+        p = _add(ow[f], _matvec(Rw[f], self.p_frame))
+        Jc = self._point_jacobian(p, f, ow, zw)
+        J = _cols(Jc)
+        if not derivatives and not inertia:
+            return Kinematics(p=p, J=J)
+        dJ = None
+        if derivatives:
+            dJ_list = []
+            for m in range(3):
+                cols = []
+                for k in range(3):
+                    if k not in self.support[f]:
+                        cols.append(_zero())
+                        continue
+                    # J_k = z_k × (p − o_k) (revolute) or z_k; z_k, o_k attached to body k
+                    dz = _zero() if m == k else self._dvector(m, zw[k], k, zw)
+                    if c.revolute[k]:
+                        dp = Jc[m]
+                        do = _zero() if m == k else self._dpoint(m, ow[k], k, ow, zw)
+                        cols.append(_add(_cross(dz, _sub(p, ow[k])), _cross(zw[k], _sub(dp, do))))
+                    else:
+                        cols.append(dz)
+                dJ_list.append(_cols(cols))
+            dJ = tuple(dJ_list)
+        if not inertia:
+            return Kinematics(p=p, J=J, dJ=dJ)  # type: ignore[arg-type]
+        M = arb_mat(3, 3)
+        dM = [arb_mat(3, 3), arb_mat(3, 3), arb_mat(3, 3)]
+        for j in range(3):
+            cm = _add(ow[j], _matvec(Rw[j], self.lever[j]))
+            Jv_cols = self._point_jacobian(cm, j, ow, zw)
+            Jw_cols = [
+                list(zw[k]) if (k in self.support[j] and c.revolute[k]) else _zero() for k in range(3)
+            ]
+            Jv, Jw = _cols(Jv_cols), _cols(Jw_cols)
+            Iw = Rw[j] * self.inertia[j] * Rw[j].transpose()
+            Jvt, Jwt = Jv.transpose(), Jw.transpose()
+            IJw = Iw * Jw
+            M += (Jvt * Jv) * self.mass[j] + Jwt * IJw
+            if not derivatives:
+                continue
+            for m in range(3):
+                if m not in self.support[j]:
+                    continue
+                dcm = Jv_cols[m]
+                dJv_cols, dJw_cols = [], []
+                for k in range(3):
+                    if k not in self.support[j]:
+                        dJv_cols.append(_zero())
+                        dJw_cols.append(_zero())
+                        continue
+                    dz = _zero() if m == k else self._dvector(m, zw[k], k, zw)
+                    if c.revolute[k]:
+                        do = _zero() if m == k else self._dpoint(m, ow[k], k, ow, zw)
+                        dJv_cols.append(
+                            _add(_cross(dz, _sub(cm, ow[k])), _cross(zw[k], _sub(dcm, do)))
+                        )
+                        dJw_cols.append(dz)
+                    else:
+                        dJv_cols.append(dz)
+                        dJw_cols.append(_zero())
+                dJv, dJw = _cols(dJv_cols), _cols(dJw_cols)
+                if c.revolute[m]:
+                    Zm = _skew(zw[m])
+                    dIw = Zm * Iw - Iw * Zm
+                else:
+                    dIw = arb_mat(3, 3)
+                t1 = dJv.transpose() * Jv
+                t2 = dJw.transpose() * IJw
+                dM[m] += (t1 + t1.transpose()) * self.mass[j] + t2 + t2.transpose()
+                dM[m] += Jwt * dIw * Jw
+        for i in range(3):
+            M[i, i] = M[i, i] + float(c.armature[i])
+        return Kinematics(p=p, J=J, dJ=dJ, M=M, dM=tuple(dM) if derivatives else None)  # type: ignore[arg-type]
+
+
+def _np_skew(a: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
