@@ -35,7 +35,7 @@ from flint import arb, arb_mat
 
 from .errors import RobotModelError
 
-__all__ = ["Chain", "chain_from_pinocchio", "Vec", "Kinematics"]
+__all__ = ["Chain", "chain_from_pinocchio", "ChainEvaluator", "Kinematics", "DNum", "DMat", "jet"]
 
 Vec = list  # a list of three arb balls
 
@@ -81,17 +81,152 @@ def _matvec(R: arb_mat, v: Vec) -> Vec:
 
 def _cols(cols: list[Vec]) -> arb_mat:
     """3×n matrix whose columns are ``cols``."""
-    return arb_mat([[c[i] for c in cols] for i in range(3)])
+    return _entries_matrix([[c[i] for c in cols] for i in range(3)])
 
 
 def _skew(z: Vec) -> arb_mat:
     zero = arb(0)
-    return arb_mat([[zero, -z[2], z[1]], [z[2], zero, -z[0]], [-z[1], z[0], zero]])
+    return _entries_matrix([[zero, -z[2], z[1]], [z[2], zero, -z[0]], [-z[1], z[0], zero]])
 
 
 
 def _zero() -> Vec:
     return [arb(0), arb(0), arb(0)]
+
+
+# --------------------------------------------------------------------------- first-order jets
+class DNum:
+    """A ball with its three partial derivatives (forward mode, ``∂/∂q_0..2``), all arb balls.
+
+    Evaluating the kinematics with jets over a joint box encloses the derivatives of every
+    output over the box, which the proof uses for mean-value forms.
+    """
+
+    __slots__ = ("v", "d")
+
+    def __init__(self, v: arb, d: list) -> None:
+        self.v = v
+        self.d = d
+
+    def __add__(self, o):  # noqa: ANN001, ANN204
+        if isinstance(o, DNum):
+            return DNum(self.v + o.v, [a + b for a, b in zip(self.d, o.d, strict=True)])
+        if isinstance(o, (DMat, arb_mat)):
+            return NotImplemented
+        return DNum(self.v + o, self.d)
+
+    __radd__ = __add__
+
+    def __neg__(self):  # noqa: ANN204
+        return DNum(-self.v, [-a for a in self.d])
+
+    def __sub__(self, o):  # noqa: ANN001, ANN204
+        if isinstance(o, DNum):
+            return DNum(self.v - o.v, [a - b for a, b in zip(self.d, o.d, strict=True)])
+        return DNum(self.v - o, self.d)
+
+    def __rsub__(self, o):  # noqa: ANN001, ANN204
+        return DNum(o - self.v, [-a for a in self.d])
+
+    def __mul__(self, o):  # noqa: ANN001, ANN204
+        if isinstance(o, DNum):
+            return DNum(self.v * o.v, [a * o.v + self.v * b for a, b in zip(self.d, o.d, strict=True)])
+        if isinstance(o, (DMat, arb_mat)):
+            return NotImplemented
+        return DNum(self.v * o, [a * o for a in self.d])
+
+    def __rmul__(self, o):  # noqa: ANN001, ANN204
+        if isinstance(o, arb_mat):
+            return DMat(o * self.v, [o * a for a in self.d])
+        return DNum(self.v * o, [a * o for a in self.d])
+
+    def sin_cos(self) -> tuple[DNum, DNum]:
+        s, c = self.v.sin_cos()
+        return DNum(s, [c * a for a in self.d]), DNum(c, [-(s * a) for a in self.d])
+
+
+class DMat:
+    """An arb ball matrix with its three partial derivatives (see :class:`DNum`)."""
+
+    __slots__ = ("v", "d")
+
+    def __init__(self, v: arb_mat, d: list) -> None:
+        self.v = v
+        self.d = d
+
+    def nrows(self) -> int:
+        return self.v.nrows()
+
+    def ncols(self) -> int:
+        return self.v.ncols()
+
+    def __getitem__(self, ij):  # noqa: ANN001, ANN204
+        return DNum(self.v[ij], [a[ij] for a in self.d])
+
+    def __setitem__(self, ij, x) -> None:  # noqa: ANN001
+        if isinstance(x, DNum):
+            self.v[ij] = x.v
+            for a, b in zip(self.d, x.d, strict=True):
+                a[ij] = b
+        else:
+            self.v[ij] = x
+            for a in self.d:
+                a[ij] = 0
+
+    def __add__(self, o):  # noqa: ANN001, ANN204
+        if isinstance(o, DMat):
+            return DMat(self.v + o.v, [a + b for a, b in zip(self.d, o.d, strict=True)])
+        return DMat(self.v + o, [a for a in self.d])
+
+    __radd__ = __add__
+
+    def __neg__(self):  # noqa: ANN204
+        return DMat(-self.v, [-a for a in self.d])
+
+    def __sub__(self, o):  # noqa: ANN001, ANN204
+        if isinstance(o, DMat):
+            return DMat(self.v - o.v, [a - b for a, b in zip(self.d, o.d, strict=True)])
+        return DMat(self.v - o, [a for a in self.d])
+
+    def __rsub__(self, o):  # noqa: ANN001, ANN204
+        return DMat(o - self.v, [-a for a in self.d])
+
+    def __mul__(self, o):  # noqa: ANN001, ANN204
+        if isinstance(o, DMat):
+            return DMat(self.v * o.v, [a * o.v + self.v * b for a, b in zip(self.d, o.d, strict=True)])
+        if isinstance(o, DNum):
+            return DMat(self.v * o.v, [a * o.v + self.v * b for a, b in zip(self.d, o.d, strict=True)])
+        return DMat(self.v * o, [a * o for a in self.d])
+
+    def __rmul__(self, o):  # noqa: ANN001, ANN204
+        if isinstance(o, DNum):
+            return DMat(self.v * o.v, [a * o.v + self.v * b for a, b in zip(self.d, o.d, strict=True)])
+        return DMat(o * self.v, [o * a for a in self.d])
+
+    def transpose(self) -> DMat:
+        return DMat(self.v.transpose(), [a.transpose() for a in self.d])
+
+    def inv(self) -> DMat:
+        """Inverse; ``∂(A⁻¹) = −A⁻¹ ∂A A⁻¹``. Raises ZeroDivisionError like ``arb_mat.inv``."""
+        vi = self.v.inv()
+        return DMat(vi, [-(vi * a * vi) for a in self.d])
+
+
+def jet(Q: list) -> list[DNum]:
+    """The joint box ``Q`` (three arb) as jets with unit partials."""
+    return [DNum(Q[i], [arb(1) if k == i else arb(0) for k in range(3)]) for i in range(3)]
+
+
+def _entries_matrix(rows: list[list]):  # noqa: ANN202 - arb_mat or DMat
+    """An arb_mat from arb entries, or a DMat when some entry is a jet."""
+    if not any(isinstance(x, DNum) for row in rows for x in row):
+        return arb_mat(rows)
+    v = arb_mat([[x.v if isinstance(x, DNum) else x for x in row] for row in rows])
+    d = [
+        arb_mat([[x.d[k] if isinstance(x, DNum) else arb(0) for x in row] for row in rows])
+        for k in range(3)
+    ]
+    return DMat(v, d)
 
 
 # --------------------------------------------------------------------------- the chain

@@ -1,0 +1,1070 @@
+r"""Proven plant bounds λ_m, λ_M, Φ and σ_min(J) over a workspace box, eqs. (28) and (37).
+
+:func:`lyapforce.bounds.compute_bounds` *estimates* the bounds the stability conditions
+(41)-(43) need by sampling the box. :func:`proven_bounds` *proves* them: every number it
+returns is a rigorous bound for every point of the box, obtained by branch and bound with
+validated (ball) arithmetic — python-flint's ``arb``, which rounds outwards in every
+operation. Samples only guide the search (where to split, when to stop) and give the
+"sampled" values printed beside the proven ones; no proven number rests on a sample.
+
+For each sub-box ``X`` of the workspace the proof goes as follows.
+
+1. **Inverse kinematics, enclosed.** A joint box ``Q`` that contains, for every ``x ∈ X``,
+   exactly one solution of ``fk(q) = x`` — the Krawczyk test
+
+   .. math:: K(Q) = \tilde q - Y\,(\mathrm{fk}(\tilde q) - X) + (I - Y J(Q))(Q - \tilde q)
+             \subset \operatorname{int} Q
+
+   with ``q̃`` the midpoint of ``Q`` and ``Y ≈ J(q̃)^{-1}``. On the first-level boxes ``Q``
+   is built around the robot's own IK solution on the requested branch at the box centre
+   (:meth:`lyapforce.robots.Robot.ik`), so the enclosed solution is that branch's: the
+   solution in ``Q`` is unique and lies in the interior of ``Q``, hence the continuous
+   branch, which passes through it at the centre, cannot leave ``Q`` over the (connected)
+   box. Children inherit ``K(Q) ∩ Q`` of their parent. The joint boxes must lie within
+   the joint limits.
+2. **Plant quantities, enclosed.** ``J``, ``∂J/∂q``, ``B_Q``, ``∂B_Q/∂q`` over ``Q`` from the
+   Pinocchio model's own parameters (:mod:`lyapforce._intervals`); then ``B = J^{-T} B_Q J^{-1}``
+   (3a) and ``D_i = ∂B/∂x_i`` (the formula of :mod:`lyapforce.robots`) with the ball inverse
+   of ``J`` (which exists only if every ``J`` in the enclosure is invertible). ``B`` over
+   ``X`` is also enclosed by the mean-value form ``B(x_c) + Σ_i D_i(Q)(X_i − x_{c,i})``, with
+   ``B(x_c)`` at the box centre (a Krawczyk box of width ~1e-15), and the two enclosures are
+   intersected; ``J`` likewise.
+3. **Eigenvalues and norms, bounded.** Weyl's inequality on the ball matrix (midpoint ``S``,
+   radius ``R``): ``λ(S) − ‖R‖₂ ≤ λ(B) ≤ λ(S) + ‖R‖₂`` with ``‖R‖₂ ≤ min(‖R‖_F, max row sum)``;
+   the midpoint's eigenvalues are computed in floating point and then *proved* by checking
+   that ``μI − S`` (or ``S − νI``) is positive definite (Sylvester's criterion in ball
+   arithmetic). ``σ_min(J) ≥ σ_min(J_c) − ‖R_J‖₂`` alike, through ``λ_min(J_cᵀJ_c)``.
+   For Φ, ``φ = max_{‖e‖=1} ‖Σ e_i D_i‖`` (the definition of :mod:`lyapforce.bounds`,
+   ``Φ = e_max φ``): first ``φ ≤ ‖[vec D_1, vec D_2, vec D_3]‖₂`` (a Frobenius bound), and
+   when that is not tight enough, a covering of the unit sphere by cells of the cube's
+   faces: if the maximiser ``e*`` lies in a cell of angular radius δ around the unit
+   ``e_C``, then ``‖Σ e_{C,i} D_i‖ ≥ |v*ᵀ(Σ e_{C,i} D_i)v*| = φ cos∠(e_C, e*) ≥ φ cos δ``,
+   so ``φ ≤ max_C ‖Σ e_{C,i} D_i‖ / cos δ_C`` — a bound of second order in the cell size,
+   refined only in the cells that need it.
+
+Boxes are bisected (largest edge first, worst box first) until, on each box, the proven
+bound is within ``tol`` (relative) of the best value actually attained (the sampled
+estimate, or a box centre visited by the proof when that is more extreme), or a budget
+runs out.
+
+Scope. The bounds hold for the arm on the named branch over the box; the theorem's
+``‖e‖ ≤ e_max`` must stay inside the box for them to apply along the motion, which
+:func:`proven_bounds` checks when given the equilibrium ``x_inf``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import heapq
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from flint import arb, arb_mat
+
+from . import tolerances as tol_mod
+from ._intervals import ChainEvaluator, DMat, chain_from_pinocchio, down, hull, jet, up
+from .bounds import BoundsResult, compute_bounds, phi_unit
+from .errors import LyapforceError, RobotModelError, SingularWorkspaceError, SpecError
+from .robots import PinocchioRobot, PointRobot, Robot
+from .spec import PlantBounds, Workspace
+
+__all__ = [
+    "PROVEN",
+    "ProvenBounds",
+    "ProofError",
+    "ProofBudgetError",
+    "ProofCoverageError",
+    "ProofSingularError",
+    "proven_bounds",
+    "DEFAULT_TOL",
+    "DEFAULT_MAX_BOXES",
+    "DEFAULT_TIME_LIMIT",
+]
+
+Vec3 = tuple[float, float, float]
+
+#: ``kind`` of bounds proved by :func:`proven_bounds`.
+PROVEN = "proven"
+#: Default relative gap between each proven bound and the best attained value.
+DEFAULT_TOL = 0.05
+#: Default budget: boxes evaluated.
+DEFAULT_MAX_BOXES = 20000
+#: Default budget: wall-clock seconds.
+DEFAULT_TIME_LIMIT = 120.0
+
+_KRAWCZYK_TRIES = 5  # inflations tried on a first-level box before splitting it
+_CHILD_CONTRACTIONS = 2  # Krawczyk contractions K(Q) ∩ Q applied to a child's inherited box
+_CENTRE_CONTRACTIONS = 12  # contractions for the (tiny) joint box at a box centre
+_PHI_CELLS = 150  # sphere cells evaluated at most per box for the fine Φ bound
+_MIN_WIDTH_RTOL = 1e-6  # boxes are not split below this fraction of the workspace diagonal
+_QUANTITIES = ("lambda_min", "lambda_max", "phi", "sigma_min_J")
+
+
+# --------------------------------------------------------------------------- errors
+class ProofError(LyapforceError):
+    """The bounds could not be proved as asked.
+
+    Attributes
+    ----------
+    partial : ProvenBounds or None
+        The best proven bounds reached before the failure (valid bounds, but not within
+        the requested gap), when there are any.
+    """
+
+    def __init__(self, message: str, *, partial: ProvenBounds | None = None) -> None:
+        self.partial = partial
+        if partial is not None:
+            message = (
+                f"{message} Best proven so far over {partial.boxes} boxes: "
+                f"lambda_min >= {partial.lambda_min:.6g} kg, lambda_max <= {partial.lambda_max:.6g} kg, "
+                f"phi <= {partial.phi:.6g} kg, sigma_min(J) >= {partial.sigma_min_J:.4g} m/rad "
+                f"(gaps {_gaps_text(partial)})."
+            )
+        super().__init__(message)
+
+
+class ProofBudgetError(ProofError, RuntimeError):
+    """The box or time budget ran out before every bound was within the tolerance."""
+
+
+class ProofCoverageError(ProofError, RobotModelError):
+    """Part of the box is not reachable on the branch (or within the joint limits)."""
+
+
+class ProofSingularError(ProofError, SingularWorkspaceError):
+    """σ_min(J) could not be bounded away from 0: the box touches or nears a singularity.
+
+    Attributes
+    ----------
+    x, q : (3,) tuple
+        The point (m) and configuration where it could not, and
+    sigma : float
+        σ_min(J) there, m/rad (floating point).
+    """
+
+    def __init__(self, message: str, *, x: Vec3, q: Vec3, sigma: float) -> None:
+        self.x, self.q, self.sigma = x, q, sigma
+        super().__init__(message)
+
+
+# --------------------------------------------------------------------------- result
+@dataclass(frozen=True)
+class ProvenBounds:
+    """Rigorous λ_m, λ_M (37), Φ (28) and σ_min(J) over a box, beside the sampled ones.
+
+    Attributes
+    ----------
+    lambda_min, lambda_max : float
+        Proven ``λ_m ≤ eig B(x) ≤ λ_M`` for every x in the box, kg.
+    phi : float
+        Proven ``Φ ≥ ‖Σ e_i ∂B/∂x_i‖`` for every x in the box and ``‖e‖ ≤ e_max``, kg.
+    sigma_min_J : float
+        Proven lower bound of σ_min(J) over the box, m/rad (> 0: no singularity).
+    sampled_lambda_min, sampled_lambda_max, sampled_phi, sampled_sigma_min_J : float or None
+        The sampled estimate of :func:`lyapforce.bounds.compute_bounds` (None when it
+        was not run or refused the box).
+    attained_lambda_min, attained_lambda_max, attained_phi, attained_sigma_min_J : float
+        The most extreme value actually found at a point of the box (the sampled
+        estimate or a box centre of the proof), which the proven bound must bracket.
+    gap_lambda_min, gap_lambda_max, gap_phi, gap_sigma_min_J : float
+        Relative gap between proven and attained values, ``|proven − attained| / attained``.
+    kind : str
+        ``"proven"``.
+    robot, branch : str
+        Model name and IK branch.
+    workspace : Workspace
+        The box (m); its ``e_max`` and ``branch`` are the ones used.
+    e_max : float
+        Error radius of (28), m.
+    tol : float
+        Relative gap target.
+    boxes : int
+        Boxes evaluated; ``leaves`` of them form the final partition.
+    seconds : float
+        Wall time, s.
+    x_inf : (3,) tuple or None
+        The equilibrium whose error ball was checked; ``error_ball_inside`` says whether
+        ``‖x − x_inf‖ ≤ e_max`` lies inside the box (None: not checked).
+    worst_boxes : dict
+        For each quantity, the ``(lower, upper)`` corners of the box that sets it, in the
+        search's coordinates (``coordinates``).
+    coordinates : str
+        ``"joint"`` (rad or m: the search ran over joint boxes) or ``"operational"`` (m).
+    face_pieces : int
+        Pieces of the initial joint box's faces checked to prove it holds the branch.
+    notes : tuple of str
+    """
+
+    lambda_min: float
+    lambda_max: float
+    phi: float
+    sigma_min_J: float
+    attained_lambda_min: float
+    attained_lambda_max: float
+    attained_phi: float
+    attained_sigma_min_J: float
+    gap_lambda_min: float
+    gap_lambda_max: float
+    gap_phi: float
+    gap_sigma_min_J: float
+    robot: str
+    branch: str
+    workspace: Workspace
+    e_max: float
+    tol: float
+    boxes: int
+    leaves: int
+    seconds: float
+    sampled_lambda_min: float | None = None
+    sampled_lambda_max: float | None = None
+    sampled_phi: float | None = None
+    sampled_sigma_min_J: float | None = None
+    x_inf: Vec3 | None = None
+    error_ball_inside: bool | None = None
+    kind: str = PROVEN
+    worst_boxes: dict[str, tuple[Vec3, Vec3]] = field(default_factory=dict)
+    coordinates: str = "joint"
+    face_pieces: int = 0
+    notes: tuple[str, ...] = ()
+
+    @property
+    def within_tol(self) -> bool:
+        """Whether every gap is at most ``tol``."""
+        return max(self.gap_lambda_min, self.gap_lambda_max, self.gap_phi, self.gap_sigma_min_J) <= self.tol
+
+    def to_plant_bounds(self) -> PlantBounds:
+        """The bounds as a :class:`~lyapforce.spec.PlantBounds` (source names the proof)."""
+        return PlantBounds(
+            lambda_max=self.lambda_max,
+            phi=self.phi,
+            lambda_min=self.lambda_min,
+            source=f"{PROVEN} ({self.robot}, branch {self.branch})",
+        )
+
+    def summary(self) -> str:
+        """A few human-readable lines."""
+
+        def row(name: str, unit: str, proven: float, sampled: float | None, gap: float, rel: str) -> str:
+            s = "n/a" if sampled is None else f"{sampled:.6g}"
+            return f"  {name:<12} {rel} {proven:.6g} {unit}   (sampled {s}, gap {100 * gap:.2f} %)"
+
+        w = self.workspace
+        lines = [
+            f"proven bounds for {self.robot}, branch {self.branch} ({self.boxes} boxes, "
+            f"{self.seconds:.1f} s, tolerance {100 * self.tol:g} %)",
+            row("lambda_min", "kg", self.lambda_min, self.sampled_lambda_min, self.gap_lambda_min, ">="),
+            row("lambda_max", "kg", self.lambda_max, self.sampled_lambda_max, self.gap_lambda_max, "<="),
+            row("phi", "kg", self.phi, self.sampled_phi, self.gap_phi, "<="),
+            row("sigma_min_J", "m/rad", self.sigma_min_J, self.sampled_sigma_min_J, self.gap_sigma_min_J, ">="),
+            f"  workspace    {list(w.lower)} .. {list(w.upper)} m, e_max = {self.e_max:g} m",
+        ]
+        if self.error_ball_inside is None:
+            lines.append("  error ball   not checked (no x_inf given)")
+        else:
+            lines.append(
+                f"  error ball   |x - x_inf| <= e_max around x_inf = {list(self.x_inf or ())} m "
+                + ("lies inside the box" if self.error_ball_inside else "is NOT inside the box")
+            )
+        lines.extend(f"  note: {n}" for n in self.notes)
+        return "\n".join(lines)
+
+
+def _gaps_text(p: ProvenBounds) -> str:
+    return ", ".join(
+        f"{k} {100 * getattr(p, 'gap_' + k):.2f} %" for k in _QUANTITIES
+    )
+
+
+# --------------------------------------------------------------------------- eigenvalue bounds
+def _sym_parts(A: arb_mat) -> tuple[np.ndarray, arb]:
+    """Exactly symmetric float midpoint ``S`` of a ball matrix and ``r ≥ ‖A' − S‖₂``.
+
+    Valid for every *symmetric* ``A'`` in the ball ``A`` (entries ``(i, j)`` and ``(j, i)``
+    both contain ``A'_ij``, so their intersection does).
+    """
+    n = A.nrows()
+    S = np.empty((n, n))
+    R = [[arb(0)] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i, n):
+            a = A[i, j]
+            if i != j and a.overlaps(A[j, i]):
+                a = a.intersection(A[j, i])
+            m = float(a.mid())
+            S[i, j] = S[j, i] = m
+            r = (a - m).abs_upper()
+            R[i][j] = R[j][i] = r
+    fro = arb(0)
+    row_max = arb(0)
+    for i in range(n):
+        row = arb(0)
+        for j in range(n):
+            fro += R[i][j] * R[i][j]
+            row += R[i][j]
+        row_max = row_max.max(row)
+    bound = fro.sqrt().upper().min(row_max)
+    return S, arb(up(bound))
+
+
+def _pd(A: list[list[arb]]) -> bool:
+    """Sylvester's criterion in ball arithmetic: True only if ``A`` is certainly positive definite."""
+    n = len(A)
+    if n >= 1 and not A[0][0] > 0:
+        return False
+    if n >= 2 and not (A[0][0] * A[1][1] - A[0][1] * A[1][0]) > 0:
+        return False
+    if n >= 3 and not arb_mat(A).det() > 0:
+        return False
+    return True
+
+
+def _lambda_max_of(S: np.ndarray, approx: float) -> arb:
+    """An exact ``μ`` with ``λ_max(S) ≤ μ`` for a float symmetric matrix (proved, not estimated)."""
+    n = len(S)
+    scale = max(float(np.abs(S).max()), 1e-300)
+    for e in (2.0**-40, 2.0**-30, 2.0**-20, 2.0**-10):
+        mu = approx + e * scale
+        A = [[(arb(mu) if i == j else arb(0)) - S[i, j] for j in range(n)] for i in range(n)]
+        if _pd(A):
+            return arb(mu)
+    # Gershgorin discs: always valid, rarely needed (clustered eigenvalues).
+    g = arb(-math.inf)
+    for i in range(n):
+        ri = arb(S[i, i])
+        for j in range(n):
+            if j != i:
+                ri += abs(arb(S[i, j]))
+        g = g.max(ri)
+    return arb(up(g))
+
+
+def _eig_bounds(A: arb_mat) -> tuple[float, float]:
+    """``(lo, hi)`` with ``lo ≤ λ_min(A') ≤ λ_max(A') ≤ hi`` for every symmetric ``A'`` in ``A``."""
+    S, r = _sym_parts(A)
+    if not np.all(np.isfinite(S)):
+        return -math.inf, math.inf
+    w = np.linalg.eigvalsh(S)
+    hi = _lambda_max_of(S, float(w[-1])) + r
+    lo = -_lambda_max_of(-S, float(-w[0])) - r
+    return down(lo), up(hi)
+
+
+def _sigma_min_lb(J: arb_mat) -> float:
+    """A lower bound of σ_min over every matrix in the ball ``J`` (Weyl for singular values)."""
+    n = J.nrows()
+    Jm = np.array([[float(J[i, j].mid()) for j in range(n)] for i in range(n)])
+    if not np.all(np.isfinite(Jm)):
+        return -math.inf
+    Ja = arb_mat([[float(v) for v in row] for row in Jm])
+    lo, _ = _eig_bounds(Ja.transpose() * Ja)
+    s = down(arb(max(lo, 0.0)).sqrt())
+    R = [[(J[i, j] - Jm[i, j]).abs_upper() for j in range(n)] for i in range(n)]
+    fro = arb(0)
+    for i in range(n):
+        for j in range(n):
+            fro += R[i][j] * R[i][j]
+    return down(arb(s) - fro.sqrt())
+
+
+def _norm_ub(A: arb_mat) -> float:
+    """Upper bound of the spectral norm over the symmetric matrices in ``A``."""
+    lo, hi = _eig_bounds(A)
+    return max(hi, -lo)
+
+
+def _phi_frobenius(D: Sequence[arb_mat]) -> float:
+    """``φ ≤ ‖[vec D_1, vec D_2, vec D_3]‖₂`` (as ``‖·‖₂ ≤ ‖·‖_F``)."""
+    G = arb_mat(3, 3)
+    for i in range(3):
+        for j in range(i, 3):
+            s = arb(0)
+            for a in range(3):
+                for b in range(3):
+                    s += D[i][a, b] * D[j][a, b]
+            G[i, j] = s
+            G[j, i] = s
+    _, hi = _eig_bounds(G)
+    return up(arb(max(hi, 0.0)).sqrt())
+
+
+def _phi_mid(D: Sequence[arb_mat]) -> float:
+    """φ of the midpoint tensor in floating point (a guide, not a bound)."""
+    mid = np.array([[[float(D[i][a, b].mid()) for b in range(3)] for a in range(3)] for i in range(3)])
+    return float(phi_unit(mid)[0][0])
+
+
+def _phi_ub(D: Sequence[arb_mat], target: float) -> float:
+    """Upper bound of ``φ = max_{‖e‖=1} ‖Σ e_i D_i‖`` over the ball tensor ``D``.
+
+    Refines the covering of the sphere (see the module docstring) only until the bound is
+    at most ``target`` or :data:`_PHI_CELLS` cells have been evaluated.
+    """
+    coarse = _phi_frobenius(D)
+    if coarse <= target:
+        return coarse
+    # The covering cannot beat φ of the midpoint plus part of the radius: when that already
+    # exceeds the target the box must be split anyway, so the refinement is skipped (this
+    # only saves time; the bound returned is valid either way).
+    rad = math.sqrt(sum(float(D[i][a, b].rad()) ** 2 for i in range(3) for a in range(3) for b in range(3)))
+    if _phi_mid(D) + 0.25 * rad > target:
+        return coarse
+
+    def cell_bound(face: int, u0: float, u1: float, v0: float, v1: float) -> float:
+        uc, vc = 0.5 * (u0 + u1), 0.5 * (v0 + v1)  # dyadic: exact
+        c = [0.0, 0.0, 0.0]
+        c[face], c[(face + 1) % 3], c[(face + 2) % 3] = 1.0, uc, vc
+        L = D[0] * c[0] + D[1] * c[1] + D[2] * c[2]
+        norm_c = (arb(1) + arb(uc) * uc + arb(vc) * vc).sqrt()
+        half_diag_sq = (arb(u1 - u0) * (u1 - u0) + arb(v1 - v0) * (v1 - v0)) / 4
+        cos_delta = 1 - half_diag_sq / 2  # chord ≤ half-diagonal on the face plane (|a| ≥ 1)
+        if not cos_delta > 0:
+            return math.inf
+        return up(arb(_norm_ub(L)) / (norm_c * cos_delta))
+
+    heap: list[tuple[float, int, tuple[int, float, float, float, float]]] = []
+    count = 0
+    for f in range(3):
+        for u0, u1 in ((-1.0, 0.0), (0.0, 1.0)):
+            for v0, v1 in ((-1.0, 0.0), (0.0, 1.0)):
+                b = cell_bound(f, u0, u1, v0, v1)
+                count += 1
+                heapq.heappush(heap, (-b, count, (f, u0, u1, v0, v1)))
+    while count < _PHI_CELLS and -heap[0][0] > target:
+        _, _, (f, u0, u1, v0, v1) = heapq.heappop(heap)
+        um, vm = 0.5 * (u0 + u1), 0.5 * (v0 + v1)
+        for a0, a1 in ((u0, um), (um, u1)):
+            for b0, b1 in ((v0, vm), (vm, v1)):
+                count += 1
+                heapq.heappush(heap, (-cell_bound(f, a0, a1, b0, b1), count, (f, a0, a1, b0, b1)))
+    return min(coarse, -heap[0][0])
+
+
+# --------------------------------------------------------------------------- plants
+@dataclass(frozen=True, eq=False)
+class _Enclosure:
+    """Ball enclosures over one workspace box (and at its centre)."""
+
+    B: arb_mat
+    D: tuple[arb_mat, arb_mat, arb_mat]
+    J: arb_mat
+    q_centre: np.ndarray  # float, for reports and attained values
+    within_limits: bool
+    _ctx: tuple | None = None  # what refine_D needs (joint plants)
+
+
+def _intersect(A: arb_mat, B: arb_mat) -> arb_mat:
+    n, m = A.nrows(), A.ncols()
+    out = arb_mat(n, m)
+    for i in range(n):
+        for j in range(m):
+            a, b = A[i, j], B[i, j]
+            out[i, j] = a.intersection(b) if a.overlaps(b) else a
+    return out
+
+
+def _operational(J: arb_mat, M: arb_mat, dJ, dM) -> tuple[arb_mat, arb_mat, tuple[arb_mat, ...]]:  # noqa: ANN001
+    """``J^{-1}``, ``B`` (3a) and ``∂B/∂x_i`` in ball arithmetic (formula of :mod:`lyapforce.robots`).
+
+    Raises ZeroDivisionError if some matrix in the ball ``J`` may be singular.
+    """
+    Jinv = J.inv()
+    Jit = Jinv.transpose()
+    B = Jit * M * Jinv
+    D = []
+    for i in range(3):
+        dJx = dJ[0] * Jinv[0, i] + dJ[1] * Jinv[1, i] + dJ[2] * Jinv[2, i]
+        dMx = dM[0] * Jinv[0, i] + dM[1] * Jinv[1, i] + dM[2] * Jinv[2, i]
+        K = B * dJx * Jinv
+        D.append(Jit * dMx * Jinv - K - K.transpose())
+    return Jinv, B, tuple(D)
+
+
+class _ChainPlant:
+    """A Pinocchio 3-joint arm on one IK branch, searched in joint space.
+
+    The search runs over joint boxes inside ``Q0``, a box proved to contain the branch's
+    whole image ``q_b(W)``: it holds the branch solution at the workspace centre, and the
+    forward kinematics of its six faces misses the workspace (proved face piece by face
+    piece), so the continuous ``q_b`` over the connected ``W`` cannot leave it. Joint boxes
+    whose forward-kinematics enclosure misses the workspace are discarded; the others may
+    include some configurations outside the workspace, which only makes the bounds safer.
+    """
+
+    coordinates = "joint"
+
+    def __init__(self, robot: PinocchioRobot, branch: str, lo: np.ndarray, hi: np.ndarray) -> None:
+        self.robot = robot
+        self.branch = branch
+        self.ev = ChainEvaluator(chain_from_pinocchio(robot.model, robot.frame_id))
+        self.w_lo, self.w_hi = lo, hi
+        atol = tol_mod.JOINT_LIMIT_ATOL
+        self.q_lo = robot.q_lower - atol
+        self.q_hi = robot.q_upper + atol
+        self.face_pieces = 0
+
+    # -- the initial joint box
+    def _ik(self, x: np.ndarray, q_guess: np.ndarray | None) -> np.ndarray:
+        try:
+            return self.robot.ik(x, branch=self.branch, q_guess=q_guess)
+        except RobotModelError as exc:
+            raise ProofCoverageError(
+                f"the box cannot be covered on the {self.branch!r} branch: {exc}"
+            ) from None
+
+    def _image_hull(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Hull of the branch's IK solutions on a 5×5×5 grid of the box (a guide only)."""
+        lo, hi = self.w_lo, self.w_hi
+        centre = 0.5 * (lo + hi)
+        q_c = self._ik(centre, None)
+        axes = [np.linspace(lo[i], hi[i], 5) for i in range(3)]
+        pts = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+        order = np.argsort(np.linalg.norm((pts - centre) / np.where(hi > lo, hi - lo, 1.0), axis=1))
+        xs, qs = [centre], [q_c]
+        for p in pts[order]:
+            near = int(np.argmin(np.sum((np.array(xs) - p) ** 2, axis=1)))
+            qs.append(self._ik(p, qs[near]))
+            xs.append(p)
+        Qs = np.array(qs)
+        return q_c, Qs.min(axis=0), Qs.max(axis=0)
+
+    def _misses(self, Q: list[arb]) -> bool:
+        """True if the forward kinematics of the joint box certainly misses the workspace."""
+        p = self._position(Q)
+        return any(
+            not (up(p[i]) >= self.w_lo[i] and down(p[i]) <= self.w_hi[i]) for i in range(3)
+        )
+
+    def _position(self, Q: list[arb]) -> list[arb]:
+        """fk over Q: the naive enclosure met with the mean-value form about the midpoint."""
+        qt = [arb(float(v.mid())) for v in Q]
+        kt = self.ev.evaluate(qt, derivatives=False, inertia=False)
+        kq = self.ev.evaluate(Q, derivatives=False, inertia=False)
+        dq = [Q[k] - qt[k] for k in range(3)]
+        out = []
+        for i in range(3):
+            mv = kt.p[i] + kq.J[i, 0] * dq[0] + kq.J[i, 1] * dq[1] + kq.J[i, 2] * dq[2]
+            out.append(mv.intersection(kq.p[i]) if mv.overlaps(kq.p[i]) else kq.p[i])
+        return out
+
+    def _face_clear(self, k: int, value: float, lo: np.ndarray, hi: np.ndarray, deadline: float) -> bool:
+        """Prove that fk({q_k = value} × the other two ranges) misses the workspace."""
+        stack = [(lo.copy(), hi.copy())]
+        others = [i for i in range(3) if i != k]
+        min_w = 1e-6 * float(np.max(hi - lo))
+        while stack:
+            a, b = stack.pop()
+            a[k] = b[k] = value
+            self.face_pieces += 1
+            if self._misses([hull(a[i], b[i]) for i in range(3)]):
+                continue
+            j = max(others, key=lambda i: b[i] - a[i])
+            if b[j] - a[j] < min_w or time.perf_counter() > deadline:
+                return False
+            m = 0.5 * (a[j] + b[j])
+            b1, a2 = b.copy(), a.copy()
+            b1[j], a2[j] = m, m
+            stack.append((a, b1))
+            stack.append((a2, b))
+        return True
+
+    def root_boxes(self, deadline: float) -> list[tuple[np.ndarray, np.ndarray]]:
+        q_c, qmin, qmax = self._image_hull()
+        span = qmax - qmin
+        for margin in (0.25, 0.6, 1.5):
+            lo = np.maximum(qmin - margin * span - 0.02, self.q_lo)
+            hi = np.minimum(qmax + margin * span + 0.02, self.q_hi)
+            ok = True
+            for k in range(3):
+                for v in (lo[k], hi[k]):
+                    if not self._face_clear(k, float(v), lo, hi, deadline):
+                        ok = False
+                        break
+                if not ok:
+                    break
+            if ok:
+                return [(lo, hi)]
+            if time.perf_counter() > deadline:
+                break
+        raise ProofCoverageError(
+            f"{self.robot.name}: could not prove a joint box containing the {self.branch!r} branch's "
+            f"image of the workspace (around q = {_fmt(q_c)}): the branch comes close to a joint "
+            "limit or to another branch there. Shrink or move the box."
+        )
+
+    def centre(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        q = 0.5 * (lo + hi)
+        x = self.robot.fk(q)
+        inside = bool(np.all(x >= self.w_lo) and np.all(x <= self.w_hi))
+        return q, x, inside
+
+    def enclose(self, lo: np.ndarray, hi: np.ndarray) -> _Enclosure | str | None:
+        """Enclosures over the joint box, ``"outside"`` if it misses the workspace, None if
+        some Jacobian in it may be singular. ``D`` is the direct enclosure; :meth:`refine_D`
+        tightens it."""
+        Q = [hull(lo[i], hi[i]) for i in range(3)]
+        if self._misses(Q):
+            return "outside"
+        qc = 0.5 * (lo + hi)
+        Qc = [arb(float(v)) for v in qc]
+        kin = self.ev.evaluate(Q)
+        kc = self.ev.evaluate(Qc)
+        dq = [Q[k] - Qc[k] for k in range(3)]
+
+        def mv(box: arb_mat, d: Sequence[arb_mat], centre: arb_mat) -> arb_mat:
+            # mean value in q: F(Q) ⊂ F(q_c) + Σ_k ∂F/∂q_k(Q)(Q_k − q_c,k), met with F(Q) itself
+            return _intersect(box, centre + d[0] * dq[0] + d[1] * dq[1] + d[2] * dq[2])
+
+        J = mv(kin.J, kin.dJ, kc.J)
+        M = mv(kin.M, kin.dM, kc.M)
+        try:
+            _, B_box, D_box = _operational(J, M, kin.dJ, kin.dM)
+            _, Bc, Dc = _operational(kc.J, kc.M, kc.dJ, kc.dM)
+            Jinv = DMat(J, list(kin.dJ)).inv()  # jets of J⁻¹ and B over Q
+            Bj = Jinv.transpose() * DMat(M, list(kin.dM)) * Jinv
+        except ZeroDivisionError:
+            return None
+        B = _intersect(B_box, Bc + Bj.d[0] * dq[0] + Bj.d[1] * dq[1] + Bj.d[2] * dq[2])
+        return _Enclosure(
+            B=B, D=D_box, J=J, q_centre=qc, within_limits=True, _ctx=(Q, dq, J, M, Dc, kc)
+        )
+
+    def refine_D(self, enc: _Enclosure) -> _Enclosure:
+        """``D`` met with its mean-value form ``D(q_c) + Σ_k ∂D/∂q_k(Q)(Q_k − q_c,k)``, the
+        derivatives from jets of the whole computation (second derivatives of J and B_Q)."""
+        Q, dq, J, M, Dc, kc = enc._ctx
+        kin = self.ev.evaluate(jet(Q))
+
+        def mv(box: DMat, centre: arb_mat) -> arb_mat:
+            return _intersect(box.v, centre + box.d[0] * dq[0] + box.d[1] * dq[1] + box.d[2] * dq[2])
+
+        dJ = [_intersect(mv(kin.dJ[k], kc.dJ[k]), kin.J.d[k]) for k in range(3)]
+        dM = [_intersect(mv(kin.dM[k], kc.dM[k]), kin.M.d[k]) for k in range(3)]
+        try:
+            Jd = DMat(J, dJ)
+            Md = DMat(M, dM)
+            dJd = [DMat(dJ[k], [kin.dJ[k].d[n] for n in range(3)]) for k in range(3)]
+            dMd = [DMat(dM[k], [kin.dM[k].d[n] for n in range(3)]) for k in range(3)]
+            _, _, Dj = _operational(Jd, Md, dJd, dMd)
+        except ZeroDivisionError:
+            return enc
+        D = tuple(
+            _intersect(enc.D[i], Dc[i] + Dj[i].d[0] * dq[0] + Dj[i].d[1] * dq[1] + Dj[i].d[2] * dq[2])
+            for i in range(3)
+        )
+        return dataclasses.replace(enc, D=D, _ctx=None)
+
+    def split_weights(self, enc: _Enclosure | None, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Edge lengths weighted by how far each joint moves the operational point."""
+        if enc is None:
+            return hi - lo
+        Jm = np.array([[float(enc.J[i, j].mid()) for j in range(3)] for i in range(3)])
+        return (hi - lo) * (np.linalg.norm(Jm, axis=0) + 1e-3)
+
+
+class _PointPlant:
+    """The analytic point model (``q = x``, ``J = I``): enclosures directly in x."""
+
+    coordinates = "operational"
+
+    def __init__(self, robot: PointRobot, lo: np.ndarray, hi: np.ndarray) -> None:
+        self.robot = robot
+        self.m = [arb(float(v)) for v in robot.masses]
+        self.w = robot.weights
+        self.s = robot.center
+        self.w_lo, self.w_hi = lo, hi
+        self.face_pieces = 0
+
+    def root_boxes(self, deadline: float) -> list[tuple[np.ndarray, np.ndarray]]:
+        return [(self.w_lo.copy(), self.w_hi.copy())]
+
+    def centre(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        x = 0.5 * (lo + hi)
+        return x, x, True
+
+    def split_weights(self, enc: _Enclosure | None, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        return hi - lo
+
+    def _B(self, t: list[arb], t2: list[arb]) -> arb_mat:
+        B = arb_mat(3, 3)
+        for j in range(3):
+            B[j, j] = self.m[j] + sum((t2[i] * float(self.w[j, i]) for i in range(3)), arb(0))
+        return B
+
+    def enclose(self, lo: np.ndarray, hi: np.ndarray) -> _Enclosure:
+        t = [hull(lo[i], hi[i]) - float(self.s[i]) for i in range(3)]
+        t2 = []
+        for v in t:  # (x_i − s_i)² over the interval, without the dependency of v·v
+            a, b = down(v), up(v)
+            hi2 = arb(max(abs(a), abs(b))) * max(abs(a), abs(b))
+            lo2 = arb(0) if a <= 0.0 <= b else arb(min(abs(a), abs(b))) * min(abs(a), abs(b))
+            t2.append(lo2.union(hi2))
+        D = []
+        for i in range(3):
+            Di = arb_mat(3, 3)
+            for j in range(3):
+                Di[j, j] = t[i] * (2.0 * float(self.w[j, i]))
+            D.append(Di)
+        xc = 0.5 * (lo + hi)
+        tc = [arb(float(xc[i])) - float(self.s[i]) for i in range(3)]
+        Bc = self._B(tc, [v * v for v in tc])
+        B_mv = Bc
+        for i in range(3):
+            B_mv = B_mv + D[i] * (arb(float(lo[i])) - float(xc[i])).union(arb(float(hi[i])) - float(xc[i]))
+        B = _intersect(self._B(t, t2), B_mv)
+        J = arb_mat([[1, 0, 0], [0, 1, 0], [0, 0, 1]])
+        return _Enclosure(B=B, D=tuple(D), J=J, q_centre=xc, within_limits=True)  # type: ignore[arg-type]
+
+
+# --------------------------------------------------------------------------- branch and bound
+@dataclass(eq=False)
+class _Box:
+    lo: np.ndarray
+    hi: np.ndarray
+    enc: _Enclosure | None = None
+    lam_min: float = -math.inf
+    lam_max: float = math.inf
+    phi: float = math.inf  # per unit e (times e_max for Φ)
+    sigma: float = -math.inf
+
+
+class _Attained:
+    """The most extreme values found at actual points (sampled estimate and box centres)."""
+
+    def __init__(self) -> None:
+        self.lam_min = math.inf
+        self.lam_max = 0.0
+        self.phi = 0.0  # per unit e
+        self.sigma = math.inf
+
+    def update(self, lam_min: float, lam_max: float, phi: float, sigma: float) -> None:
+        self.lam_min = min(self.lam_min, lam_min)
+        self.lam_max = max(self.lam_max, lam_max)
+        self.phi = max(self.phi, phi)
+        self.sigma = min(self.sigma, sigma)
+
+    @property
+    def known(self) -> bool:
+        return math.isfinite(self.lam_min) and self.lam_max > 0 and math.isfinite(self.sigma)
+
+
+def _excess(b: _Box, a: _Attained, tol: float) -> float:
+    """How far the box's bounds are from the tolerance (<= 0: done)."""
+    if b.enc is None or b.sigma <= 0.0 or not a.known:
+        return math.inf
+    return max(
+        (a.lam_min - b.lam_min) / a.lam_min,
+        (b.lam_max - a.lam_max) / a.lam_max,
+        (b.phi - a.phi) / a.phi if a.phi > 0 else (0.0 if b.phi <= 0 else math.inf),
+        (a.sigma - b.sigma) / a.sigma,
+    ) - tol
+
+
+def _check_tol(tol: float) -> float:
+    t = float(tol)
+    if not math.isfinite(t) or t <= 0.0:
+        raise SpecError("tol", f"the relative gap target must be a number > 0 (e.g. 0.05), got {tol!r}.")
+    return t
+
+
+def proven_bounds(
+    robot: Robot,
+    workspace: Workspace,
+    *,
+    branch: str | None = None,
+    e_max: float | None = None,
+    x_inf: Sequence[float] | None = None,
+    tol: float = DEFAULT_TOL,
+    max_boxes: int = DEFAULT_MAX_BOXES,
+    time_limit: float = DEFAULT_TIME_LIMIT,
+    sampled: BoundsResult | None = None,
+    run_sampled: bool = True,
+) -> ProvenBounds:
+    """Prove λ_m, λ_M (37), Φ (28) and a lower bound of σ_min(J) over ``workspace``.
+
+    Parameters
+    ----------
+    robot : Robot
+        A :class:`~lyapforce.robots.PinocchioRobot` (any 3-joint model) or the analytic
+        :class:`~lyapforce.robots.PointRobot`.
+    workspace : Workspace
+        The box in the base frame, m.
+    branch : str, optional
+        IK branch, as :meth:`lyapforce.robots.Robot.ik` names it (default
+        ``workspace.branch``).
+    e_max : float, optional
+        Error radius of (28), m (default ``workspace.e_max``); ``Φ = e_max φ``.
+    x_inf : (3,) array, optional
+        Equilibrium position, m: checks that the error ball ``‖x − x_inf‖ ≤ e_max`` lies
+        inside the box (the bounds only cover the motion while it does).
+    tol : float
+        Relative gap target (> 0) between each proven bound and the best attained value.
+    max_boxes : int
+        Budget: boxes evaluated.
+    time_limit : float
+        Budget: wall-clock seconds (the sampled estimate included).
+    sampled : BoundsResult, optional
+        A sampled estimate on the same box and branch to compare with (computed with
+        :func:`lyapforce.bounds.compute_bounds` when omitted and ``run_sampled``).
+    run_sampled : bool
+        Run the sampled estimate when none is given (it only guides the search).
+
+    Returns
+    -------
+    ProvenBounds
+        ``kind = "proven"``.
+
+    Raises
+    ------
+    SpecError
+        ``tol <= 0``, a bad budget, or an error ball that leaves the box.
+    ProofCoverageError
+        Part of the box is unreachable on the branch, or its image in joint space could
+        not be enclosed (near a joint limit or another branch).
+    ProofSingularError
+        σ_min(J) cannot be bounded away from 0 (names the point and σ there).
+    ProofBudgetError
+        A budget ran out first; ``.partial`` holds the (valid) bounds proved so far.
+    """
+    t0 = time.perf_counter()
+    tol = _check_tol(tol)
+    if isinstance(max_boxes, bool) or not isinstance(max_boxes, (int, np.integer)) or max_boxes < 1:
+        raise SpecError("max_boxes", f"must be an integer >= 1, got {max_boxes!r}.")
+    if isinstance(time_limit, bool) or not isinstance(time_limit, (int, float)) or not time_limit > 0:
+        raise SpecError("time_limit", f"must be a number of seconds > 0, got {time_limit!r}.")
+    if not isinstance(workspace, Workspace):
+        raise SpecError("workspace", f"expected a Workspace, got {type(workspace).__name__}.")
+    br = workspace.branch if branch is None else str(branch)
+    em = workspace.e_max if e_max is None else float(e_max)
+    ws = dataclasses.replace(workspace, branch=br, e_max=em)
+    lo = np.asarray(ws.lower, dtype=float)
+    hi = np.asarray(ws.upper, dtype=float)
+    ball_inside: bool | None = None
+    xi: Vec3 | None = None
+    if x_inf is not None:
+        xv = np.asarray(x_inf, dtype=float)
+        if xv.shape != (3,) or not np.all(np.isfinite(xv)):
+            raise SpecError("x_inf", f"expected three finite coordinates (m), got {x_inf!r}.")
+        xi = tuple(float(v) for v in xv)  # type: ignore[assignment]
+        ball_inside = bool(np.all(xv - em >= lo) and np.all(xv + em <= hi))
+        if not ball_inside:
+            raise SpecError(
+                "x_inf",
+                f"the error ball |x - x_inf| <= e_max = {em:g} m around x_inf = {list(xi)} m leaves "
+                f"the box {list(ws.lower)} .. {list(ws.upper)} m, so bounds over the box do not cover "
+                "the motion; enlarge the box or lower e_max.",
+            )
+
+    if isinstance(robot, PointRobot):
+        plant: _ChainPlant | _PointPlant = _PointPlant(robot, lo, hi)
+    elif isinstance(robot, PinocchioRobot):
+        plant = _ChainPlant(robot, br, lo, hi)
+    else:
+        raise RobotModelError(
+            f"proven bounds need a Pinocchio model or the point model, got {type(robot).__name__}."
+        )
+
+    notes: list[str] = []
+    att = _Attained()
+    if sampled is None and run_sampled:
+        try:
+            sampled = compute_bounds(robot, ws, show_progress=False)
+        except SingularWorkspaceError as exc:
+            notes.append(f"the sampled estimate refused the box ({exc}); compared with box centres only")
+            sampled = None
+    if sampled is not None:
+        att.update(
+            sampled.lambda_min if sampled.lambda_min is not None else math.inf,
+            sampled.lambda_max,
+            sampled.phi / em,
+            sampled.sigma_min_J if sampled.sigma_min_J is not None else math.inf,
+        )
+
+    deadline = t0 + float(time_limit)
+    roots = plant.root_boxes(deadline)
+    extent = np.max(np.abs(roots[0][1] - roots[0][0]))
+    min_width = _MIN_WIDTH_RTOL * max(float(extent), 1e-3)
+    count = 0
+
+    def attain(b: _Box) -> None:
+        """Record the plant's values at the box centre when it lies in the workspace."""
+        q, _x, inside = plant.centre(b.lo, b.hi)
+        if not inside:
+            return
+        try:
+            J, _Ji, Bf, dB, _ = robot._point_data(q)
+        except np.linalg.LinAlgError:
+            return
+        w = np.linalg.eigvalsh(Bf)
+        ph = float(phi_unit(dB)[0][0])
+        sg = float(np.linalg.svd(J, compute_uv=False)[-1])
+        att.update(float(w[0]), float(w[-1]), ph, sg)
+
+    def evaluate(b: _Box) -> bool:
+        """Bound the box; False when it certainly misses the workspace."""
+        nonlocal count
+        count += 1
+        enc = plant.enclose(b.lo, b.hi)
+        if isinstance(enc, str):
+            return False
+        b.enc = enc
+        attain(b)
+        if enc is None:
+            return True
+        b.lam_min, b.lam_max = _eig_bounds(enc.B)
+        b.sigma = _sigma_min_lb(enc.J)
+        target = att.phi * (1.0 + tol) if att.phi > 0 else 0.0
+        b.phi = _phi_ub(enc.D, target)
+        if b.phi > target and enc._ctx is not None and _phi_mid(enc.D) <= target:
+            b.enc = enc = plant.refine_D(enc)
+            b.phi = min(b.phi, _phi_ub(enc.D, target))
+        return True
+
+    def split(b: _Box) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        k = int(np.argmax(plant.split_weights(b.enc, b.lo, b.hi)))
+        mid = 0.5 * (b.lo[k] + b.hi[k])
+        hi1 = b.hi.copy()
+        hi1[k] = mid
+        lo2 = b.lo.copy()
+        lo2[k] = mid
+        return b.lo.copy(), hi1, lo2, b.hi.copy()
+
+    def partial(boxes: list[_Box]) -> ProvenBounds | None:
+        if not boxes or any(b.enc is None for b in boxes) or not att.known:
+            return None
+        return _result(boxes, att, robot, br, ws, em, tol, count, t0, sampled, xi, ball_inside,
+                       notes, plant)
+
+    def refuse_singular(b: _Box) -> ProofSingularError:
+        q, x, _ = plant.centre(b.lo, b.hi)
+        try:
+            s = float(np.linalg.svd(robot.jacobian(q), compute_uv=False)[-1])
+        except Exception:  # noqa: BLE001 - only for the message
+            s = float("nan")
+        return ProofSingularError(
+            f"{robot.name}: sigma_min(J) could not be bounded away from 0 near x = {_fmt(x)} m, "
+            f"q = {_fmt(q)} (sigma_min(J) = {s:.3g} m/rad there, proven lower bound "
+            f"{b.sigma:.3g}): the box touches or nears a singularity, where B(x) is unbounded. "
+            "Shrink the box or move it away from that point.",
+            x=tuple(float(v) for v in x),  # type: ignore[arg-type]
+            q=tuple(float(v) for v in q),  # type: ignore[arg-type]
+            sigma=s,
+        )
+
+    heap: list[tuple[float, int, _Box]] = []
+    serial = 0
+    pending = [_Box(a, b) for a, b in roots]
+    for b in pending:
+        if evaluate(b):
+            heap.append((0.0, serial, b))
+            serial += 1
+    heap = [(-_excess(b, att, tol), i, b) for _, i, b in heap]
+    heapq.heapify(heap)
+    done: list[_Box] = []
+    while heap:
+        _, _, b = heapq.heappop(heap)
+        ex = _excess(b, att, tol)
+        if ex <= 0.0:
+            done.append(b)
+            continue
+        if count >= max_boxes or time.perf_counter() > deadline:
+            rest = done + [b] + [e[2] for e in heap]
+            what = f"box budget ({max_boxes} boxes)" if count >= max_boxes else f"time limit ({time_limit:g} s)"
+            raise ProofBudgetError(
+                f"{robot.name}: the {what} ran out before every bound was within {100 * tol:g} % "
+                "of the attained value; raise max_boxes/time_limit, loosen tol or shrink the box.",
+                partial=partial(rest),
+            )
+        if float(np.max(b.hi - b.lo)) < min_width:
+            if b.enc is None or b.sigma <= 0.0:
+                raise refuse_singular(b)
+            rest = done + [b] + [e[2] for e in heap]
+            raise ProofBudgetError(
+                f"{robot.name}: boxes of {min_width:.2g} still leave a gap above {100 * tol:g} % "
+                f"near x = {_fmt(plant.centre(b.lo, b.hi)[1])} m; loosen tol.",
+                partial=partial(rest),
+            )
+        a1, b1, a2, b2 = split(b)
+        for clo, chi in ((a1, b1), (a2, b2)):
+            c = _Box(clo, chi)
+            if evaluate(c):
+                serial += 1
+                heapq.heappush(heap, (-_excess(c, att, tol), serial, c))
+    if not done:
+        raise ProofCoverageError(f"{robot.name}: no joint box maps into the workspace; check the box.")
+    return _result(done, att, robot, br, ws, em, tol, count, t0, sampled, xi, ball_inside, notes, plant)
+
+
+def _fmt(v: np.ndarray | Sequence[float]) -> str:
+    return "(" + ", ".join(f"{float(c):.4g}" for c in v) + ")"
+
+
+def _result(
+    leaves: list[_Box],
+    att: _Attained,
+    robot: Robot,
+    branch: str,
+    ws: Workspace,
+    e_max: float,
+    tol: float,
+    count: int,
+    t0: float,
+    sampled: BoundsResult | None,
+    x_inf: Vec3 | None,
+    ball_inside: bool | None,
+    notes: list[str],
+    plant: _ChainPlant | _PointPlant,
+) -> ProvenBounds:
+    def corners(b: _Box) -> tuple[Vec3, Vec3]:
+        return tuple(float(v) for v in b.lo), tuple(float(v) for v in b.hi)  # type: ignore[return-value]
+
+    bm = min(leaves, key=lambda b: b.lam_min)
+    bM = max(leaves, key=lambda b: b.lam_max)
+    bp = max(leaves, key=lambda b: b.phi)
+    bs = min(leaves, key=lambda b: b.sigma)
+    lam_min, lam_max, phi_u, sig = bm.lam_min, bM.lam_max, bp.phi, bs.sigma
+    phi = up(arb(phi_u) * e_max)
+    att_phi = att.phi * e_max
+
+    def rel(a: float, b: float) -> float:
+        return abs(a - b) / abs(b) if b not in (0.0, math.inf) else math.inf
+
+    return ProvenBounds(
+        lambda_min=lam_min,
+        lambda_max=lam_max,
+        phi=phi,
+        sigma_min_J=sig,
+        attained_lambda_min=att.lam_min,
+        attained_lambda_max=att.lam_max,
+        attained_phi=att_phi,
+        attained_sigma_min_J=att.sigma,
+        gap_lambda_min=rel(lam_min, att.lam_min),
+        gap_lambda_max=rel(lam_max, att.lam_max),
+        gap_phi=rel(phi, att_phi) if att_phi > 0 else (0.0 if phi == 0 else math.inf),
+        gap_sigma_min_J=rel(sig, att.sigma),
+        robot=robot.name,
+        branch=branch,
+        workspace=ws,
+        e_max=e_max,
+        tol=tol,
+        boxes=count,
+        leaves=len(leaves),
+        seconds=time.perf_counter() - t0,
+        sampled_lambda_min=None if sampled is None else sampled.lambda_min,
+        sampled_lambda_max=None if sampled is None else sampled.lambda_max,
+        sampled_phi=None if sampled is None else sampled.phi,
+        sampled_sigma_min_J=None if sampled is None else sampled.sigma_min_J,
+        x_inf=x_inf,
+        error_ball_inside=ball_inside,
+        worst_boxes={
+            "lambda_min": corners(bm),
+            "lambda_max": corners(bM),
+            "phi": corners(bp),
+            "sigma_min_J": corners(bs),
+        },
+        coordinates=plant.coordinates,
+        face_pieces=plant.face_pieces,
+        notes=tuple(notes),
+    )
