@@ -7,33 +7,35 @@ validated (ball) arithmetic — python-flint's ``arb``, which rounds outwards in
 operation. Samples only guide the search (where to split, when to stop) and give the
 "sampled" values printed beside the proven ones; no proven number rests on a sample.
 
-For each sub-box ``X`` of the workspace the proof goes as follows.
+The proof, for a Pinocchio arm on one IK branch over the workspace box ``W``:
 
-1. **Inverse kinematics, enclosed.** A joint box ``Q`` that contains, for every ``x ∈ X``,
-   exactly one solution of ``fk(q) = x`` — the Krawczyk test
-
-   .. math:: K(Q) = \tilde q - Y\,(\mathrm{fk}(\tilde q) - X) + (I - Y J(Q))(Q - \tilde q)
-             \subset \operatorname{int} Q
-
-   with ``q̃`` the midpoint of ``Q`` and ``Y ≈ J(q̃)^{-1}``. On the first-level boxes ``Q``
-   is built around the robot's own IK solution on the requested branch at the box centre
-   (:meth:`lyapforce.robots.Robot.ik`), so the enclosed solution is that branch's: the
-   solution in ``Q`` is unique and lies in the interior of ``Q``, hence the continuous
-   branch, which passes through it at the centre, cannot leave ``Q`` over the (connected)
-   box. Children inherit ``K(Q) ∩ Q`` of their parent. The joint boxes must lie within
-   the joint limits.
-2. **Plant quantities, enclosed.** ``J``, ``∂J/∂q``, ``B_Q``, ``∂B_Q/∂q`` over ``Q`` from the
-   Pinocchio model's own parameters (:mod:`lyapforce._intervals`); then ``B = J^{-T} B_Q J^{-1}``
-   (3a) and ``D_i = ∂B/∂x_i`` (the formula of :mod:`lyapforce.robots`) with the ball inverse
-   of ``J`` (which exists only if every ``J`` in the enclosure is invertible). ``B`` over
-   ``X`` is also enclosed by the mean-value form ``B(x_c) + Σ_i D_i(Q)(X_i − x_{c,i})``, with
-   ``B(x_c)`` at the box centre (a Krawczyk box of width ~1e-15), and the two enclosures are
-   intersected; ``J`` likewise.
-3. **Eigenvalues and norms, bounded.** Weyl's inequality on the ball matrix (midpoint ``S``,
-   radius ``R``): ``λ(S) − ‖R‖₂ ≤ λ(B) ≤ λ(S) + ‖R‖₂`` with ``‖R‖₂ ≤ min(‖R‖_F, max row sum)``;
-   the midpoint's eigenvalues are computed in floating point and then *proved* by checking
-   that ``μI − S`` (or ``S − νI``) is positive definite (Sylvester's criterion in ball
-   arithmetic). ``σ_min(J) ≥ σ_min(J_c) − ‖R_J‖₂`` alike, through ``λ_min(J_cᵀJ_c)``.
+1. **The branch's image, enclosed.** A joint box ``Q0`` is built around the branch's IK
+   solutions on a grid of ``W`` (:meth:`lyapforce.robots.Robot.ik`, a guide only) and
+   *proved* to contain the whole image ``q_b(W)``: it contains the branch solution at the
+   centre of ``W``, and the forward kinematics of each of its six faces misses ``W``
+   (checked in ball arithmetic on face pieces, bisected until each one is excluded). The
+   branch solution ``q_b`` is continuous on the connected ``W``, so it cannot cross a face
+   and ``q_b(W) ⊂ Q0``. ``Q0`` is clipped to the joint limits, so the check also proves
+   the box reachable within them.
+2. **Plant quantities over joint boxes.** The search bisects ``Q0``. A joint box whose
+   forward-kinematics enclosure misses ``W`` holds no point of the image and is dropped.
+   On the others, ``J``, ``∂J/∂q``, ``B_Q``, ``∂B_Q/∂q`` are enclosed from the Pinocchio
+   model's own parameters (:mod:`lyapforce._intervals`), then ``B = J^{-T} B_Q J^{-1}``
+   (3a) and ``D_i = ∂B/∂x_i`` (the formula of :mod:`lyapforce.robots`) with the ball
+   inverse of ``J`` (which exists only if every ``J`` in the enclosure is invertible).
+   Each is met with its mean-value form about the box centre,
+   ``F(Q) ⊂ F(q_c) + Σ_k ∂F/∂q_k(Q)(Q_k − q_{c,k})``, the derivatives from forward-mode
+   jets of the whole computation (:class:`lyapforce._intervals.DNum`), which makes the
+   enclosures tight to first order. Boxes straddling the boundary of ``W`` also cover
+   configurations just outside it, which only makes the bounds safer.
+3. **Eigenvalues and norms, bounded.** For a ball matrix with midpoint ``S`` and radius
+   ``R``, Weyl's inequality ``λ(S) − ‖R‖₂ ≤ λ(B) ≤ λ(S) + ‖R‖₂`` with
+   ``‖R‖₂ ≤ min(‖R‖_F, max row sum)``; the midpoint's eigenvalues are computed in floating
+   point and then *proved* by checking that ``μI − S`` (or ``S − νI``) is positive
+   definite (Sylvester's criterion in ball arithmetic). Sharper: the mean-value form
+   rotated into the midpoint's eigenvectors with scaled Gershgorin discs and Ostrowski's
+   theorem, and for λ(B) the inverse-free test ``B_Q − μ JᵀJ ≻ 0 ⇔ λ_min(B) > μ``
+   (``μ JᵀJ − B_Q ≻ 0 ⇔ λ_max(B) < μ``). σ_min(J) likewise, through the midpoint's SVD.
    For Φ, ``φ = max_{‖e‖=1} ‖Σ e_i D_i‖`` (the definition of :mod:`lyapforce.bounds`,
    ``Φ = e_max φ``): first ``φ ≤ ‖[vec D_1, vec D_2, vec D_3]‖₂`` (a Frobenius bound), and
    when that is not tight enough, a covering of the unit sphere by cells of the cube's
@@ -42,10 +44,14 @@ For each sub-box ``X`` of the workspace the proof goes as follows.
    so ``φ ≤ max_C ‖Σ e_{C,i} D_i‖ / cos δ_C`` — a bound of second order in the cell size,
    refined only in the cells that need it.
 
-Boxes are bisected (largest edge first, worst box first) until, on each box, the proven
-bound is within ``tol`` (relative) of the best value actually attained (the sampled
-estimate, or a box centre visited by the proof when that is more extreme), or a budget
-runs out.
+The analytic :class:`~lyapforce.robots.PointRobot` (``q = x``) is searched directly over
+boxes of ``W``. Boxes are bisected, worst first, until on each box the proven bound is
+within ``tol`` (relative) of the best value actually attained (the sampled estimate, or a
+box centre inside ``W`` when that is more extreme), or a budget runs out.
+
+The one modelling assumption is the meaning of a branch: a continuous IK solution over
+the box, identified by the robot's own IK at the box centre. A box touching a singularity
+is refused, since σ_min(J) cannot be bounded away from 0 there.
 
 Scope. The bounds hold for the arm on the named branch over the box; the theorem's
 ``‖e‖ ≤ e_max`` must stay inside the box for them to apply along the motion, which
@@ -95,11 +101,8 @@ DEFAULT_MAX_BOXES = 20000
 #: Default budget: wall-clock seconds.
 DEFAULT_TIME_LIMIT = 120.0
 
-_KRAWCZYK_TRIES = 5  # inflations tried on a first-level box before splitting it
-_CHILD_CONTRACTIONS = 2  # Krawczyk contractions K(Q) ∩ Q applied to a child's inherited box
-_CENTRE_CONTRACTIONS = 12  # contractions for the (tiny) joint box at a box centre
-_PHI_CELLS = 150  # sphere cells evaluated at most per box for the fine Φ bound
-_MIN_WIDTH_RTOL = 1e-6  # boxes are not split below this fraction of the workspace diagonal
+_PHI_CELLS = 80  # sphere cells evaluated at most per box for the fine Φ bound
+_MIN_WIDTH_RTOL = 1e-6  # boxes are not split below this fraction of the initial box's largest edge
 _QUANTITIES = ("lambda_min", "lambda_max", "phi", "sigma_min_J")
 
 
@@ -352,6 +355,68 @@ def _eig_bounds(A: arb_mat) -> tuple[float, float]:
     return down(lo), up(hi)
 
 
+def _gershgorin(T: arb_mat, k: int, lower: bool) -> float:
+    """Gershgorin bound on the eigenvalues of every (real-spectrum) matrix in the ball ``T``,
+    after the similarity ``diag(α e_k + (1 − e_k)) T diag(...)⁻¹`` (best of a few α): a
+    lower bound of λ_min if ``lower`` else an upper bound of λ_max."""
+    n = T.nrows()
+    best = -math.inf if lower else math.inf
+    for alpha in (1.0, 0.3, 0.1, 0.03, 0.01, 0.003):
+        s = [alpha if i == k else 1.0 for i in range(n)]
+        val = math.inf if lower else -math.inf
+        for i in range(n):
+            r = arb(0)
+            for j in range(n):
+                if j != i:
+                    r += abs(T[i, j]) * (s[i] / s[j])
+            if lower:
+                val = min(val, down(T[i, i] - r.upper()))
+            else:
+                val = max(val, up(T[i, i] + r.upper()))
+        best = max(best, val) if lower else min(best, val)
+    return best
+
+
+def _eig_bounds_mv(
+    box: arb_mat, centre: arb_mat, slopes: Sequence[arb_mat], steps: Sequence[arb]
+) -> tuple[float, float]:
+    """``(lo, hi)`` bracketing the eigenvalues of every symmetric ``A`` in ``box`` that also lies in
+    the mean-value set ``centre + Σ_n slopes_n steps_n``; tight to first order.
+
+    With ``V`` the floating-point eigenvectors of the midpoint, ``T = Vᵀ A V`` is enclosed as
+    ``VᵀCV + Σ_n (VᵀG_nV) steps_n``: its diagonal radii are then the first-order changes of the
+    eigenvalues themselves. Gershgorin discs (scaled, second order in the off-diagonal part)
+    bound the eigenvalues of ``T``; Ostrowski's theorem (``λ_k(VᵀAV) = θ_k λ_k(A)`` with
+    ``θ_k`` between the extreme eigenvalues of ``VᵀV``) carries them back to ``A``.
+    Falls back to :func:`_eig_bounds` when that is tighter.
+    """
+    lo0, hi0 = _eig_bounds(box)
+    S, _ = _sym_parts(centre)
+    if not np.all(np.isfinite(S)):
+        return lo0, hi0
+    w, Vf = np.linalg.eigh(S)
+    V = arb_mat([[float(v) for v in row] for row in Vf])
+    Vt = V.transpose()
+    T = Vt * centre * V
+    for G, st in zip(slopes, steps, strict=True):
+        T = T + (Vt * G * V) * st
+    T = _intersect(T, Vt * box * V)
+    E = Vt * V
+    eta = arb(0)
+    for i in range(3):
+        for j in range(3):
+            e = E[i, j] - (1 if i == j else 0)
+            eta += e * e
+    eta = arb(up(eta.sqrt()))
+    if not eta < 0.5:
+        return lo0, hi0
+    lo_t = arb(_gershgorin(T, 0, True))
+    hi_t = arb(_gershgorin(T, T.nrows() - 1, False))
+    lo = lo_t / (1 + eta) if lo_t > 0 else lo_t / (1 - eta)
+    hi = hi_t / (1 - eta) if hi_t > 0 else hi_t / (1 + eta)
+    return max(lo0, down(lo)), min(hi0, up(hi))
+
+
 def _sigma_min_lb(J: arb_mat) -> float:
     """A lower bound of σ_min over every matrix in the ball ``J`` (Weyl for singular values)."""
     n = J.nrows()
@@ -369,8 +434,116 @@ def _sigma_min_lb(J: arb_mat) -> float:
     return down(arb(s) - fro.sqrt())
 
 
+def _orth_defect(V: arb_mat) -> arb:
+    """``η ≥ ‖VᵀV − I‖₂`` (Frobenius), so that the singular values of V lie in ``[√(1−η), √(1+η)]``."""
+    E = V.transpose() * V
+    eta = arb(0)
+    for i in range(E.nrows()):
+        for j in range(E.ncols()):
+            e = E[i, j] - (1 if i == j else 0)
+            eta += e * e
+    return arb(up(eta.sqrt()))
+
+
+def _sigma_min_lb_mv(
+    box: arb_mat, centre: arb_mat, slopes: Sequence[arb_mat], steps: Sequence[arb]
+) -> float:
+    """Lower bound of σ_min over the ball ``box`` met with the mean-value set, tight to first order.
+
+    ``T = Uᵀ J V`` with the floating-point SVD of the centre: ``σ_min(T) ≥ min_i |T_ii| −
+    ‖offdiag T‖_F`` (Weyl), and ``σ_min(J) ≥ σ_min(T) / (σ_max(U) σ_max(V))``.
+    """
+    base = _sigma_min_lb(box)
+    Cm = np.array([[float(centre[i, j].mid()) for j in range(3)] for i in range(3)])
+    if not np.all(np.isfinite(Cm)):
+        return base
+    Uf, _sv, Vtf = np.linalg.svd(Cm)
+    U = arb_mat([[float(v) for v in row] for row in Uf])
+    V = arb_mat([[float(v) for v in row] for row in Vtf.T])
+    Ut = U.transpose()
+    T = Ut * centre * V
+    for G, st in zip(slopes, steps, strict=True):
+        T = T + (Ut * G * V) * st
+    T = _intersect(T, Ut * box * V)
+    eu, ev = _orth_defect(U), _orth_defect(V)
+    if not (eu < 0.5 and ev < 0.5):
+        return base
+    diag = min(down(abs(T[i, i]).lower()) if not T[i, i].contains(0) else 0.0 for i in range(3))
+    off = arb(0)
+    for i in range(3):
+        for j in range(3):
+            if i != j:
+                a = abs(T[i, j]).upper()
+                off += a * a
+    sig_t = arb(diag) - off.sqrt()
+    scale = ((1 + eu) * (1 + ev)).sqrt()
+    return max(base, down(sig_t / scale) if sig_t > 0 else down(sig_t))
+
+
+def _pencil_bounds(
+    gen: tuple, lam_lo: float, lam_hi: float, centre_B: arb_mat, targets: tuple[float, float]
+) -> tuple[float, float]:
+    """Sharpen ``(lam_lo, lam_hi)`` for ``B = J^{-T} B_Q J^{-1}`` without inverting J.
+
+    ``λ_min(B) > μ`` iff ``B_Q − μ JᵀJ ≻ 0`` and ``λ_max(B) < μ`` iff ``μ JᵀJ − B_Q ≻ 0``
+    (congruence by J, Sylvester's law of inertia). These matrices are polynomials in ``J``
+    and ``B_Q``, so their mean-value enclosures over the joint box (slopes
+    ``∂B_Q/∂q_n − μ(∂J/∂q_nᵀ J + Jᵀ ∂J/∂q_n)``) avoid the interval inverse of J, whose
+    overestimation dominates otherwise. ``targets`` (the values the search needs) are tried
+    first, then a few bisection steps towards the centre's eigenvalues; the sharpest proved
+    ``μ`` is kept.
+    """
+    Jc, Mc, J, M, dJ, dM, dq = gen
+    S, _ = _sym_parts(centre_B)
+    if not np.all(np.isfinite(S)):
+        return lam_lo, lam_hi
+    w = np.linalg.eigvalsh(S)
+    JtJ_c = Jc.transpose() * Jc
+    JtJ = J.transpose() * J
+    dJtJ = [dJ[n].transpose() * J + J.transpose() * dJ[n] for n in range(3)]
+
+    def positive(mu: float, sign: float) -> bool:
+        m = arb(mu)
+        Ac = (Mc - JtJ_c * m) * sign
+        An = [(dM[n] - dJtJ[n] * m) * sign for n in range(3)]
+        Ab = (M - JtJ * m) * sign
+        lo, _ = _eig_bounds_mv(Ab, Ac, An, dq)
+        return lo > 0.0
+
+    def sharpen(bound: float, est: float, target: float, sign: float) -> float:
+        # prove μ = target if it lies between the direct bound and the estimate, then
+        # bisect (a few steps) towards the estimate if it passed, towards the bound if not
+        if not (sign * (est - bound) > 0) or sign * (bound - target) >= 0:
+            return bound  # nothing to gain, or already good enough
+        good, bad = bound, est
+        mu = target if sign * (target - bound) > 0 and sign * (est - target) > 0 else 0.5 * (bound + est)
+        for _ in range(3):
+            if positive(mu, sign):
+                good = mu
+            else:
+                bad = mu
+            mu = 0.5 * (good + bad)
+        return good
+
+    lo_best = sharpen(lam_lo, float(w[0]), targets[0], 1.0)
+    hi_best = sharpen(lam_hi, float(w[-1]), targets[1], -1.0)
+    return lo_best, hi_best
+
+
 def _norm_ub(A: arb_mat) -> float:
-    """Upper bound of the spectral norm over the symmetric matrices in ``A``."""
+    """Upper bound of the spectral norm over the symmetric matrices in ``A``: ``μ + ‖R‖₂`` with
+    ``μI ± S ≻ 0`` proved for the midpoint ``S``."""
+    S, r = _sym_parts(A)
+    if not np.all(np.isfinite(S)):
+        return math.inf
+    w = np.linalg.eigvalsh(S)
+    mu = float(np.max(np.abs(w))) * (1.0 + 2.0**-40) + 1e-300
+    m = arb(mu)
+    n = len(S)
+    plus = [[(m if i == j else arb(0)) - S[i, j] for j in range(n)] for i in range(n)]
+    minus = [[(m if i == j else arb(0)) + S[i, j] for j in range(n)] for i in range(n)]
+    if _pd(plus) and _pd(minus):
+        return up(m + r)
     lo, hi = _eig_bounds(A)
     return max(hi, -lo)
 
@@ -396,11 +569,12 @@ def _phi_mid(D: Sequence[arb_mat]) -> float:
     return float(phi_unit(mid)[0][0])
 
 
-def _phi_ub(D: Sequence[arb_mat], target: float) -> float:
+def _phi_ub(D: Sequence[arb_mat], target: float, guide: float | None = None) -> float:
     """Upper bound of ``φ = max_{‖e‖=1} ‖Σ e_i D_i‖`` over the ball tensor ``D``.
 
     Refines the covering of the sphere (see the module docstring) only until the bound is
-    at most ``target`` or :data:`_PHI_CELLS` cells have been evaluated.
+    at most ``target`` or :data:`_PHI_CELLS` cells have been evaluated. ``guide`` (an
+    estimate of φ inside the box) decides whether refining can pay off.
     """
     coarse = _phi_frobenius(D)
     if coarse <= target:
@@ -409,7 +583,7 @@ def _phi_ub(D: Sequence[arb_mat], target: float) -> float:
     # exceeds the target the box must be split anyway, so the refinement is skipped (this
     # only saves time; the bound returned is valid either way).
     rad = math.sqrt(sum(float(D[i][a, b].rad()) ** 2 for i in range(3) for a in range(3) for b in range(3)))
-    if _phi_mid(D) + 0.25 * rad > target:
+    if (_phi_mid(D) if guide is None else guide) + 0.5 * rad > target:
         return coarse
 
     def cell_bound(face: int, u0: float, u1: float, v0: float, v1: float) -> float:
@@ -417,12 +591,13 @@ def _phi_ub(D: Sequence[arb_mat], target: float) -> float:
         c = [0.0, 0.0, 0.0]
         c[face], c[(face + 1) % 3], c[(face + 2) % 3] = 1.0, uc, vc
         L = D[0] * c[0] + D[1] * c[1] + D[2] * c[2]
+        norm = _norm_ub(L)
         norm_c = (arb(1) + arb(uc) * uc + arb(vc) * vc).sqrt()
         half_diag_sq = (arb(u1 - u0) * (u1 - u0) + arb(v1 - v0) * (v1 - v0)) / 4
         cos_delta = 1 - half_diag_sq / 2  # chord ≤ half-diagonal on the face plane (|a| ≥ 1)
         if not cos_delta > 0:
             return math.inf
-        return up(arb(_norm_ub(L)) / (norm_c * cos_delta))
+        return up(arb(norm) / (norm_c * cos_delta))
 
     heap: list[tuple[float, int, tuple[int, float, float, float, float]]] = []
     count = 0
@@ -453,6 +628,10 @@ class _Enclosure:
     q_centre: np.ndarray  # float, for reports and attained values
     within_limits: bool
     _ctx: tuple | None = None  # what refine_D needs (joint plants)
+    B_mv: tuple | None = None  # (centre, slopes, steps): B ∈ centre + Σ slopes_n steps_n
+    J_mv: tuple | None = None
+    D_mv: tuple | None = None  # (centres, slopes per i, steps)
+    pencil: tuple | None = None  # (J_c, B_Q,c, J, B_Q, ∂J/∂q, ∂B_Q/∂q, steps) for _pencil_bounds
 
 
 def _intersect(A: arb_mat, B: arb_mat) -> arb_mat:
@@ -605,13 +784,17 @@ class _ChainPlant:
         some Jacobian in it may be singular. ``D`` is the direct enclosure; :meth:`refine_D`
         tightens it."""
         Q = [hull(lo[i], hi[i]) for i in range(3)]
-        if self._misses(Q):
-            return "outside"
         qc = 0.5 * (lo + hi)
         Qc = [arb(float(v)) for v in qc]
         kin = self.ev.evaluate(Q)
         kc = self.ev.evaluate(Qc)
         dq = [Q[k] - Qc[k] for k in range(3)]
+        for i in range(3):  # fk(Q) ⊂ fk(q_c) + J(Q)(Q − q_c), met with the direct enclosure
+            p = kc.p[i] + kin.J[i, 0] * dq[0] + kin.J[i, 1] * dq[1] + kin.J[i, 2] * dq[2]
+            if p.overlaps(kin.p[i]):
+                p = p.intersection(kin.p[i])
+            if not (up(p) >= self.w_lo[i] and down(p) <= self.w_hi[i]):
+                return "outside"
 
         def mv(box: arb_mat, d: Sequence[arb_mat], centre: arb_mat) -> arb_mat:
             # mean value in q: F(Q) ⊂ F(q_c) + Σ_k ∂F/∂q_k(Q)(Q_k − q_c,k), met with F(Q) itself
@@ -628,7 +811,9 @@ class _ChainPlant:
             return None
         B = _intersect(B_box, Bc + Bj.d[0] * dq[0] + Bj.d[1] * dq[1] + Bj.d[2] * dq[2])
         return _Enclosure(
-            B=B, D=D_box, J=J, q_centre=qc, within_limits=True, _ctx=(Q, dq, J, M, Dc, kc)
+            B=B, D=D_box, J=J, q_centre=qc, within_limits=True, _ctx=(Q, dq, J, M, Dc, kc),
+            B_mv=(Bc, Bj.d, dq), J_mv=(kc.J, kin.dJ, dq),
+            pencil=(kc.J, kc.M, J, M, kin.dJ, kin.dM, dq),
         )
 
     def refine_D(self, enc: _Enclosure) -> _Enclosure:
@@ -654,7 +839,8 @@ class _ChainPlant:
             _intersect(enc.D[i], Dc[i] + Dj[i].d[0] * dq[0] + Dj[i].d[1] * dq[1] + Dj[i].d[2] * dq[2])
             for i in range(3)
         )
-        return dataclasses.replace(enc, D=D, _ctx=None)
+        slopes = [[Dj[i].d[n] for n in range(3)] for i in range(3)]
+        return dataclasses.replace(enc, D=D, _ctx=None, D_mv=(Dc, slopes, dq))
 
     def split_weights(self, enc: _Enclosure | None, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """Edge lengths weighted by how far each joint moves the operational point."""
@@ -715,7 +901,27 @@ class _PointPlant:
             B_mv = B_mv + D[i] * (arb(float(lo[i])) - float(xc[i])).union(arb(float(hi[i])) - float(xc[i]))
         B = _intersect(self._B(t, t2), B_mv)
         J = arb_mat([[1, 0, 0], [0, 1, 0], [0, 0, 1]])
-        return _Enclosure(B=B, D=tuple(D), J=J, q_centre=xc, within_limits=True)  # type: ignore[arg-type]
+        steps = [(arb(float(lo[i])) - float(xc[i])).union(arb(float(hi[i])) - float(xc[i])) for i in range(3)]
+        # D_i = diag_j(2 w_ji (x_i − s_i)) is affine in x: ∂D_i/∂x_n = δ_in diag_j(2 w_ji)
+        Dc = []
+        slopes = []
+        for i in range(3):
+            Dci = arb_mat(3, 3)
+            for j in range(3):
+                Dci[j, j] = tc[i] * (2.0 * float(self.w[j, i]))
+            Dc.append(Dci)
+            row = []
+            for n in range(3):
+                G = arb_mat(3, 3)
+                if n == i:
+                    for j in range(3):
+                        G[j, j] = arb(2.0 * float(self.w[j, i]))
+                row.append(G)
+            slopes.append(row)
+        return _Enclosure(
+            B=B, D=tuple(D), J=J, q_centre=xc, within_limits=True,  # type: ignore[arg-type]
+            B_mv=(Bc, D, steps), D_mv=(Dc, slopes, steps),
+        )
 
 
 # --------------------------------------------------------------------------- branch and bound
@@ -728,6 +934,8 @@ class _Box:
     lam_max: float = math.inf
     phi: float = math.inf  # per unit e (times e_max for Φ)
     sigma: float = -math.inf
+    phi_centre: float = math.nan  # φ at the centre (floating point; a guide only)
+    sigma_centre: float = math.nan  # σ_min(J) at the centre, when it maps into the workspace
 
 
 class _Attained:
@@ -889,18 +1097,19 @@ def proven_bounds(
     count = 0
 
     def attain(b: _Box) -> None:
-        """Record the plant's values at the box centre when it lies in the workspace."""
+        """Record the plant's values at the box centre (as attained when it lies in the workspace)."""
         q, _x, inside = plant.centre(b.lo, b.hi)
-        if not inside:
-            return
         try:
             J, _Ji, Bf, dB, _ = robot._point_data(q)
         except np.linalg.LinAlgError:
             return
-        w = np.linalg.eigvalsh(Bf)
         ph = float(phi_unit(dB)[0][0])
-        sg = float(np.linalg.svd(J, compute_uv=False)[-1])
-        att.update(float(w[0]), float(w[-1]), ph, sg)
+        b.phi_centre = ph
+        if inside:
+            w = np.linalg.eigvalsh(Bf)
+            sg = float(np.linalg.svd(J, compute_uv=False)[-1])
+            b.sigma_centre = sg
+            att.update(float(w[0]), float(w[-1]), ph, sg)
 
     def evaluate(b: _Box) -> bool:
         """Bound the box; False when it certainly misses the workspace."""
@@ -912,15 +1121,31 @@ def proven_bounds(
         b.enc = enc
         attain(b)
         if enc is None:
+            sigma_check(b)
             return True
-        b.lam_min, b.lam_max = _eig_bounds(enc.B)
-        b.sigma = _sigma_min_lb(enc.J)
+        if enc.B_mv is not None:
+            b.lam_min, b.lam_max = _eig_bounds_mv(enc.B, *enc.B_mv)
+        else:
+            b.lam_min, b.lam_max = _eig_bounds(enc.B)
+        if enc.pencil is not None and enc.B_mv is not None:
+            targets = (att.lam_min * (1.0 - tol), att.lam_max * (1.0 + tol))
+            b.lam_min, b.lam_max = _pencil_bounds(enc.pencil, b.lam_min, b.lam_max, enc.B_mv[0], targets)
+        b.sigma = _sigma_min_lb_mv(enc.J, *enc.J_mv) if enc.J_mv is not None else _sigma_min_lb(enc.J)
+        sigma_check(b)
         target = att.phi * (1.0 + tol) if att.phi > 0 else 0.0
-        b.phi = _phi_ub(enc.D, target)
-        if b.phi > target and enc._ctx is not None and _phi_mid(enc.D) <= target:
+        guide = b.phi_centre if math.isfinite(b.phi_centre) else _phi_mid(enc.D)
+        b.phi = _phi_ub(enc.D, target, guide)
+        if b.phi > target and enc._ctx is not None and guide <= target:
             b.enc = enc = plant.refine_D(enc)
-            b.phi = min(b.phi, _phi_ub(enc.D, target))
+            b.phi = min(b.phi, _phi_ub(enc.D, target, guide))
         return True
+
+    def sigma_check(b: _Box) -> None:
+        # A box that reaches into the workspace at a point where σ_min(J) is below the
+        # threshold every bound of lyapforce refuses (and whose proven lower bound is not
+        # positive) touches or nears a singularity: refuse the box rather than search on.
+        if (b.enc is None or b.sigma <= 0.0) and b.sigma_centre < tol_mod.SIGMA_MIN_J_THRESHOLD:
+            raise refuse_singular(b)
 
     def split(b: _Box) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         k = int(np.argmax(plant.split_weights(b.enc, b.lo, b.hi)))
