@@ -1,0 +1,271 @@
+"""Proven plant bounds (lyapforce.proof) against independent floating-point evaluations.
+
+The independent reference is Pinocchio itself: the IK of :meth:`Robot.ik`, ``B`` and the
+exact ``∂B/∂x`` of :meth:`Robot.dB_dx` and σ_min(J) by numpy's SVD, at random points of
+the box — none of it shares code with the ball arithmetic under test. Proven bounds must
+bracket every such value (λ_m ≤ eig B ≤ λ_M, φ-estimate ≤ Φ, σ_min(J) ≥ proven), and be
+within the requested gap of the attained value.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from flint import arb, arb_mat
+
+from lyapforce import proof
+from lyapforce._intervals import ChainEvaluator, chain_from_pinocchio, jet
+from lyapforce.bounds import compute_bounds, phi_unit
+from lyapforce.errors import LyapforceError, SingularWorkspaceError, SpecError
+from lyapforce.robots import SUGGESTED_WORKSPACES, PointRobot, panda, puma560, ur5
+from lyapforce.spec import Workspace
+
+#: Relative slack for comparing floating-point samples with proven bounds (the samples carry
+#: rounding errors of order 1e-13; the proofs are exact).
+SAMPLE_RTOL = 1e-9
+
+
+@pytest.fixture(scope="module")
+def arms():
+    return {"ur5": ur5(), "panda": panda(), "puma560": puma560()}
+
+
+def _box(centre, half: float, branch: str = "elbow_up", e_max: float = 0.05) -> Workspace:
+    c = np.asarray(centre, dtype=float)
+    return Workspace(tuple(c - half), tuple(c + half), e_max, branch)
+
+
+def _centre(name: str, robot) -> np.ndarray:  # noqa: ANN001
+    if name == "ur5":
+        return np.array([0.4, 0.0, 0.15])
+    if name == "puma560":
+        return np.mean(np.array(SUGGESTED_WORKSPACES["puma560"]), axis=0)
+    return robot.fk(robot.reference_q)
+
+
+def _dense_sample(robot, ws: Workspace, n: int, seed: int = 1) -> dict[str, np.ndarray]:  # noqa: ANN001
+    """λ_min, λ_max, φ·e_max, σ_min(J) at n random points, by Pinocchio and numpy only."""
+    rng = np.random.default_rng(seed)
+    lo, hi = np.array(ws.lower), np.array(ws.upper)
+    pts = lo + (hi - lo) * rng.random((n, 3))
+    out = {"lam_min": [], "lam_max": [], "phi": [], "sigma": []}
+    q = None
+    for x in pts:
+        q = robot.ik(x, branch=ws.branch, q_guess=q)
+        B = robot.operational(q).B
+        w = np.linalg.eigvalsh(B)
+        out["lam_min"].append(w[0])
+        out["lam_max"].append(w[-1])
+        out["phi"].append(phi_unit(robot.dB_dx(q))[0][0] * ws.e_max)
+        out["sigma"].append(np.linalg.svd(robot.jacobian(q), compute_uv=False)[-1])
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def _assert_encloses(p: proof.ProvenBounds, lam_min, lam_max, phi, sigma) -> None:  # noqa: ANN001
+    assert p.lambda_min <= np.min(lam_min) * (1 + SAMPLE_RTOL)
+    assert p.lambda_max >= np.max(lam_max) * (1 - SAMPLE_RTOL)
+    assert p.phi >= np.max(phi) * (1 - SAMPLE_RTOL)
+    assert p.sigma_min_J <= np.min(sigma) * (1 + SAMPLE_RTOL)
+    assert p.sigma_min_J > 0.0  # the box is proved free of singularities
+
+
+# --------------------------------------------------------------------------- building blocks
+@pytest.mark.parametrize("name", ["ur5", "panda", "puma560"])
+def test_interval_model_matches_pinocchio(arms, name):
+    """The ball-arithmetic model, at exact points, reproduces Pinocchio's J, ∂J, B_Q, ∂B_Q."""
+    robot = arms[name]
+    ev = ChainEvaluator(chain_from_pinocchio(robot.model, robot.frame_id))
+    rng = np.random.default_rng(3)
+
+    def f(A):  # noqa: ANN001, ANN202
+        return np.array([[float(A[i, j].mid()) for j in range(3)] for i in range(3)])
+
+    for _ in range(3):
+        q = robot.reference_q + rng.uniform(-0.3, 0.3, 3)
+        k = ev.evaluate([arb(float(v)) for v in q])
+        dJ, dM = robot.joint_derivatives(q)
+        scale = max(1.0, np.abs(robot.mass_matrix(q)).max())
+        assert np.allclose([float(v.mid()) for v in k.p], robot.fk(q), atol=1e-13)
+        assert np.allclose(f(k.J), robot.jacobian(q), atol=1e-13)
+        assert np.allclose(f(k.M), robot.mass_matrix(q), atol=1e-12 * scale)
+        for m in range(3):
+            assert np.allclose(f(k.dJ[m]), dJ[m], atol=1e-12)
+            assert np.allclose(f(k.dM[m]), dM[m], atol=1e-12 * scale)
+
+
+def test_jets_give_second_derivatives(arms):
+    """Jets of ∂J/∂q_k and ∂B_Q/∂q_k match central differences of Pinocchio's first derivatives."""
+    robot = arms["ur5"]
+    ev = ChainEvaluator(chain_from_pinocchio(robot.model, robot.frame_id))
+    q = np.array([-0.4, -1.2, 1.9])
+    k = ev.evaluate(jet([arb(float(v)) for v in q]))
+    h = 1e-6
+    for n in range(3):
+        e = np.zeros(3)
+        e[n] = h
+        dJp, dMp = robot.joint_derivatives(q + e)
+        dJm, dMm = robot.joint_derivatives(q - e)
+        for m in range(3):
+            fdJ = (dJp[m] - dJm[m]) / (2 * h)
+            fdM = (dMp[m] - dMm[m]) / (2 * h)
+            got_J = np.array([[float(k.dJ[m].d[n][i, j].mid()) for j in range(3)] for i in range(3)])
+            got_M = np.array([[float(k.dM[m].d[n][i, j].mid()) for j in range(3)] for i in range(3)])
+            assert np.allclose(got_J, fdJ, atol=1e-7)  # central differences: O(h²) + rounding/h
+            assert np.allclose(got_M, fdM, atol=1e-6)
+
+
+def test_interval_model_encloses_points_of_a_box(arms):
+    """Over a joint box, every enclosure contains Pinocchio's values at points inside it."""
+    robot = arms["ur5"]
+    ev = ChainEvaluator(chain_from_pinocchio(robot.model, robot.frame_id))
+    q0 = np.array([-0.4, -1.2, 1.9])
+    Q = [arb(float(v), 0.02) for v in q0]
+    k = ev.evaluate(Q)
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        q = q0 + rng.uniform(-0.02, 0.02, 3)
+        dJ, dM = robot.joint_derivatives(q)
+        for A, ref in [(k.J, robot.jacobian(q)), (k.M, robot.mass_matrix(q))] + [
+            (k.dJ[m], dJ[m]) for m in range(3)
+        ] + [(k.dM[m], dM[m]) for m in range(3)]:
+            for i in range(3):
+                for j in range(3):
+                    assert A[i, j].contains(arb(float(ref[i, j])))
+
+
+def test_eigenvalue_and_phi_bounds_enclose_members():
+    """Weyl/Sylvester eigenvalue bounds and the Φ covering bound hold for matrices in the ball."""
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        D = [rng.normal(size=(3, 3)) for _ in range(3)]
+        D = [0.5 * (a + a.T) for a in D]
+        rad = 1e-3
+        Db = [arb_mat([[arb(float(a[i, j]), rad) for j in range(3)] for i in range(3)]) for a in D]
+        lo, hi = proof._eig_bounds(Db[0])
+        for _ in range(20):
+            P = D[0] + rng.uniform(-rad, rad, (3, 3))
+            P = 0.5 * (P + P.T)
+            w = np.linalg.eigvalsh(P)
+            assert lo <= w[0] and w[-1] <= hi
+        exact = phi_unit(np.array(D))[0][0]
+        bound = proof._phi_ub(Db, exact * 1.01)
+        assert exact <= bound
+        assert bound <= exact * 1.05 + 10 * rad  # the covering is tight, not just valid
+
+
+# --------------------------------------------------------------------------- the point model
+def test_point_model_reproduces_closed_forms_from_outside():
+    robot = PointRobot()
+    ws = Workspace()
+    lam_min, lam_max, phi = robot.exact_bounds(ws)
+    p = proof.proven_bounds(robot, ws, tol=0.01)
+    assert p.kind == proof.PROVEN == "proven"
+    assert p.lambda_min <= lam_min and p.lambda_max >= lam_max and p.phi >= phi
+    assert (lam_min - p.lambda_min) / lam_min <= 0.01
+    assert (p.lambda_max - lam_max) / lam_max <= 0.01
+    assert (p.phi - phi) / phi <= 0.02  # tol is met against the attained value, a lower estimate
+    assert 0.99 <= p.sigma_min_J <= 1.0  # J = I
+
+
+def test_budget_exhausted_carries_best_proven_bounds():
+    robot = PointRobot()
+    ws = Workspace()
+    lam_min, lam_max, phi = robot.exact_bounds(ws)
+    with pytest.raises(proof.ProofBudgetError, match="Best proven so far") as info:
+        proof.proven_bounds(robot, ws, tol=1e-6, max_boxes=3, run_sampled=False)
+    part = info.value.partial
+    assert part is not None and not part.within_tol
+    assert part.lambda_min <= lam_min and part.lambda_max >= lam_max and part.phi >= phi
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [({"tol": 0.0}, "tol"), ({"tol": -0.1}, "tol"), ({"max_boxes": 0}, "max_boxes"),
+     ({"time_limit": 0}, "time_limit")],
+    ids=["tol-zero", "tol-negative", "no-boxes", "no-time"],
+)
+def test_bad_settings_are_refused(kwargs, field):
+    with pytest.raises(SpecError, match=field):
+        proof.proven_bounds(PointRobot(), Workspace(), **kwargs)
+
+
+def test_error_ball_must_lie_inside_the_box():
+    ws = Workspace()
+    inside = proof.proven_bounds(PointRobot(), ws, x_inf=(0.4, 0.0, 0.15), tol=0.05)
+    assert inside.error_ball_inside is True and inside.x_inf == (0.4, 0.0, 0.15)
+    with pytest.raises(SpecError, match="x_inf.*leaves"):
+        proof.proven_bounds(PointRobot(), ws, x_inf=(0.32, 0.0, 0.15))  # 0.02 m from a face
+    assert proof.proven_bounds(PointRobot(), ws, tol=0.05).error_ball_inside is None
+
+
+# --------------------------------------------------------------------------- real arms
+@pytest.mark.parametrize(
+    ("name", "branch"),
+    [("ur5", "elbow_up"), ("ur5", "elbow_down"), ("panda", "elbow_up"), ("puma560", "elbow_up")],
+    ids=["ur5-up", "ur5-down", "panda", "puma560"],
+)
+def test_proven_bounds_enclose_sampled_and_dense_independent_sample(arms, name, branch):
+    robot = arms[name]
+    ws = _box(_centre(name, robot), 0.0015, branch)
+    sampled = compute_bounds(robot, ws, samples=32, show_progress=False)
+    p = proof.proven_bounds(robot, ws, tol=0.1, sampled=sampled, time_limit=60)
+    assert p.within_tol and p.branch == branch
+    # every sampled value ...
+    _assert_encloses(p, sampled.lambda_min, sampled.lambda_max, sampled.phi, sampled.sigma_min_J)
+    assert p.sampled_lambda_max == sampled.lambda_max and p.sampled_phi == sampled.phi
+    # ... and a dense sample computed independently of the interval code
+    dense = _dense_sample(robot, ws, 150)
+    _assert_encloses(p, dense["lam_min"], dense["lam_max"], dense["phi"], dense["sigma"])
+    assert p.gap_lambda_max <= 0.1 and p.gap_phi <= 0.1
+
+
+def test_narrow_box_gives_nearly_equal_proven_and_sampled(arms):
+    robot = arms["ur5"]
+    ws = _box((0.42, 0.05, 0.2), 0.0002)
+    p = proof.proven_bounds(robot, ws, tol=0.01, time_limit=60)
+    for q in proof._QUANTITIES:
+        assert getattr(p, f"gap_{q}") <= 0.01
+    assert abs(p.lambda_max - p.sampled_lambda_max) <= 0.01 * p.sampled_lambda_max
+    assert abs(p.phi - p.sampled_phi) <= 0.01 * p.sampled_phi
+    assert abs(p.lambda_min - p.sampled_lambda_min) <= 0.01 * p.sampled_lambda_min
+
+
+def test_box_touching_a_singularity_is_refused(arms):
+    """UR5 shoulder singularity: the tool point on the cylinder r_xy = d (lateral offset).
+
+    The box lies on the reachable side (r_xy ≥ d) and touches the cylinder along a segment.
+    """
+    robot = arms["ur5"]
+    d = abs(robot.fk(np.array([0.0, -1.5, 1.0]))[1])  # q1 = 0: y is the constant offset
+    ws = Workspace((-0.0013, d, 0.498), (0.0027, d + 0.004, 0.502), 0.05, "elbow_up")
+    with pytest.raises(proof.ProofSingularError, match="could not be bounded away from 0") as info:
+        proof.proven_bounds(robot, ws, tol=0.1, time_limit=60)
+    err = info.value
+    assert isinstance(err, SingularWorkspaceError) and isinstance(err, LyapforceError)
+    assert err.sigma < 0.02 and math.hypot(err.x[0], err.x[1]) >= d - 1e-9
+    assert np.all(np.array(err.x) >= np.array(ws.lower) - 1e-3)
+    assert np.all(np.array(err.x) <= np.array(ws.upper) + 1e-3)
+
+
+def test_unreachable_box_is_refused(arms):
+    with pytest.raises(proof.ProofCoverageError, match="cannot be covered on the 'elbow_up' branch"):
+        proof.proven_bounds(arms["ur5"], _box((1.5, 0.0, 0.2), 0.01), tol=0.1, run_sampled=False)
+
+
+def test_result_converts_to_plant_bounds():
+    p = proof.proven_bounds(PointRobot(), Workspace(), tol=0.05)
+    pb = p.to_plant_bounds()
+    assert (pb.lambda_min, pb.lambda_max, pb.phi) == (p.lambda_min, p.lambda_max, p.phi)
+    assert pb.source.startswith("proven")
+    assert "proven bounds" in p.summary() and "gap" in p.summary()
+
+
+@pytest.mark.slow
+def test_larger_ur5_box_on_both_branches(arms):
+    for branch in ("elbow_up", "elbow_down"):
+        ws = _box((0.4, 0.0, 0.15), 0.005, branch)
+        p = proof.proven_bounds(arms["ur5"], ws, tol=0.05, time_limit=120)
+        dense = _dense_sample(arms["ur5"], ws, 400, seed=2)
+        _assert_encloses(p, dense["lam_min"], dense["lam_max"], dense["phi"], dense["sigma"])
