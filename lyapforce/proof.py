@@ -49,9 +49,14 @@ boxes of ``W``. Boxes are bisected, worst first, until on each box the proven bo
 within ``tol`` (relative) of the best value actually attained (the sampled estimate, or a
 box centre inside ``W`` when that is more extreme), or a budget runs out.
 
-The one modelling assumption is the meaning of a branch: a continuous IK solution over
-the box, identified by the robot's own IK at the box centre. A box touching a singularity
-is refused, since σ_min(J) cannot be bounded away from 0 there.
+What is proved, exactly: every IK solution inside ``Q0`` of every point of the box
+satisfies the bounds, and the branch's solution, continued from the robot's own IK at the
+box centre, stays inside ``Q0`` wherever the branch reaches. That every point of the box is
+reachable on the branch is checked on a grid (and by the sampled estimate), not proved.
+The one modelling assumption is the meaning of a branch: a continuous IK solution over the
+box. A box reaching a point where σ_min(J) is below
+``tolerances.SIGMA_MIN_J_THRESHOLD`` while the proven lower bound there is not positive is
+refused as touching (or nearing) a singularity, as the sampled search refuses it.
 
 Scope. The bounds hold for the arm on the named branch over the box; the theorem's
 ``‖e‖ ≤ e_max`` must stay inside the box for them to apply along the motion, which
@@ -1083,10 +1088,14 @@ def proven_bounds(
             notes.append(f"the sampled estimate refused the box ({exc}); compared with box centres only")
             sampled = None
     if sampled is not None:
+        # raw attained values (before any safety factor), φ per unit error
+        s_em = sampled.workspace.e_max if sampled.workspace is not None else em
+        sf = sampled.safety_factor
         att.update(
-            sampled.lambda_min if sampled.lambda_min is not None else math.inf,
-            sampled.lambda_max,
-            sampled.phi / em,
+            sampled.lambda_min_at.value if sampled.lambda_min_at is not None
+            else (sampled.lambda_min * sf if sampled.lambda_min is not None else math.inf),
+            sampled.lambda_max_at.value if sampled.lambda_max_at is not None else sampled.lambda_max / sf,
+            (sampled.phi_at.value if sampled.phi_at is not None else sampled.phi / sf) / s_em,
             sampled.sigma_min_J if sampled.sigma_min_J is not None else math.inf,
         )
 
