@@ -631,11 +631,9 @@ class _Enclosure:
     D: tuple[arb_mat, arb_mat, arb_mat]
     J: arb_mat
     q_centre: np.ndarray  # float, for reports and attained values
-    within_limits: bool
     _ctx: tuple | None = None  # what refine_D needs (joint plants)
     B_mv: tuple | None = None  # (centre, slopes, steps): B ∈ centre + Σ slopes_n steps_n
     J_mv: tuple | None = None
-    D_mv: tuple | None = None  # (centres, slopes per i, steps)
     pencil: tuple | None = None  # (J_c, B_Q,c, J, B_Q, ∂J/∂q, ∂B_Q/∂q, steps) for _pencil_bounds
 
 
@@ -816,7 +814,7 @@ class _ChainPlant:
             return None
         B = _intersect(B_box, Bc + Bj.d[0] * dq[0] + Bj.d[1] * dq[1] + Bj.d[2] * dq[2])
         return _Enclosure(
-            B=B, D=D_box, J=J, q_centre=qc, within_limits=True, _ctx=(Q, dq, J, M, Dc, kc),
+            B=B, D=D_box, J=J, q_centre=qc, _ctx=(Q, dq, J, M, Dc, kc),
             B_mv=(Bc, Bj.d, dq), J_mv=(kc.J, kin.dJ, dq),
             pencil=(kc.J, kc.M, J, M, kin.dJ, kin.dM, dq),
         )
@@ -844,8 +842,7 @@ class _ChainPlant:
             _intersect(enc.D[i], Dc[i] + Dj[i].d[0] * dq[0] + Dj[i].d[1] * dq[1] + Dj[i].d[2] * dq[2])
             for i in range(3)
         )
-        slopes = [[Dj[i].d[n] for n in range(3)] for i in range(3)]
-        return dataclasses.replace(enc, D=D, _ctx=None, D_mv=(Dc, slopes, dq))
+        return dataclasses.replace(enc, D=D, _ctx=None)
 
     def split_weights(self, enc: _Enclosure | None, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """Edge lengths weighted by how far each joint moves the operational point."""
@@ -907,25 +904,8 @@ class _PointPlant:
         B = _intersect(self._B(t, t2), B_mv)
         J = arb_mat([[1, 0, 0], [0, 1, 0], [0, 0, 1]])
         steps = [(arb(float(lo[i])) - float(xc[i])).union(arb(float(hi[i])) - float(xc[i])) for i in range(3)]
-        # D_i = diag_j(2 w_ji (x_i − s_i)) is affine in x: ∂D_i/∂x_n = δ_in diag_j(2 w_ji)
-        Dc = []
-        slopes = []
-        for i in range(3):
-            Dci = arb_mat(3, 3)
-            for j in range(3):
-                Dci[j, j] = tc[i] * (2.0 * float(self.w[j, i]))
-            Dc.append(Dci)
-            row = []
-            for n in range(3):
-                G = arb_mat(3, 3)
-                if n == i:
-                    for j in range(3):
-                        G[j, j] = arb(2.0 * float(self.w[j, i]))
-                row.append(G)
-            slopes.append(row)
         return _Enclosure(
-            B=B, D=tuple(D), J=J, q_centre=xc, within_limits=True,  # type: ignore[arg-type]
-            B_mv=(Bc, D, steps), D_mv=(Dc, slopes, steps),
+            B=B, D=tuple(D), J=J, q_centre=xc, B_mv=(Bc, D, steps),  # type: ignore[arg-type]
         )
 
 
