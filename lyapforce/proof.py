@@ -16,7 +16,7 @@ The proof, for a Pinocchio arm on one IK branch over the workspace box ``W``:
    (checked in ball arithmetic on face pieces, bisected until each one is excluded). The
    branch solution ``q_b`` is continuous on the connected ``W``, so it cannot cross a face
    and ``q_b(W) ⊂ Q0``. ``Q0`` is clipped to the joint limits, so the check also proves
-   the box reachable within them.
+   that the branch stays within them over the box.
 2. **Plant quantities over joint boxes.** The search bisects ``Q0``. A joint box whose
    forward-kinematics enclosure misses ``W`` holds no point of the image and is dropped.
    On the others, ``J``, ``∂J/∂q``, ``B_Q``, ``∂B_Q/∂q`` are enclosed from the Pinocchio
