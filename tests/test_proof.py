@@ -19,7 +19,7 @@ from lyapforce import proof
 from lyapforce._intervals import ChainEvaluator, chain_from_pinocchio, jet
 from lyapforce.bounds import compute_bounds, phi_unit
 from lyapforce.errors import LyapforceError, SingularWorkspaceError, SpecError
-from lyapforce.robots import SUGGESTED_WORKSPACES, PointRobot, panda, puma560, ur5
+from lyapforce.robots import BRANCHES, SUGGESTED_WORKSPACES, PointRobot, panda, puma560, ur5
 from lyapforce.spec import Workspace
 
 #: Relative slack for comparing floating-point samples with proven bounds (the samples carry
@@ -32,7 +32,23 @@ def arms():
     return {"ur5": ur5(), "panda": panda(), "puma560": puma560()}
 
 
-def _box(centre, half: float, branch: str = "elbow_up", e_max: float = 0.05) -> Workspace:
+#: Named IK branches (whatever lyapforce.robots calls them), not the catch-alls.
+NAMED_BRANCHES = tuple(b for b in BRANCHES if b not in ("any", "worst"))
+
+
+def _reachable(robot, x) -> list[str]:  # noqa: ANN001
+    """The named branches on which the robot's own IK reaches ``x``."""
+    out = []
+    for b in NAMED_BRANCHES:
+        try:
+            robot.ik(np.asarray(x, dtype=float), branch=b)
+        except LyapforceError:
+            continue
+        out.append(b)
+    return out
+
+
+def _box(centre, half: float, branch: str = NAMED_BRANCHES[0], e_max: float = 0.05) -> Workspace:
     c = np.asarray(centre, dtype=float)
     return Workspace(tuple(c - half), tuple(c + half), e_max, branch)
 
@@ -202,13 +218,20 @@ def test_error_ball_must_lie_inside_the_box():
 
 # --------------------------------------------------------------------------- real arms
 @pytest.mark.parametrize(
-    ("name", "branch"),
-    [("ur5", "elbow_up"), ("ur5", "elbow_down"), ("panda", "elbow_up"), ("puma560", "elbow_up")],
-    ids=["ur5-up", "ur5-down", "panda", "puma560"],
+    ("name", "which"),
+    [("ur5", i) for i in range(len(NAMED_BRANCHES))] + [("panda", 0), ("puma560", 0)],
+    ids=[f"ur5-{b}" for b in NAMED_BRANCHES] + ["panda", "puma560"],
 )
-def test_proven_bounds_enclose_sampled_and_dense_independent_sample(arms, name, branch):
+def test_proven_bounds_enclose_sampled_and_dense_independent_sample(arms, name, which):
+    """UR5 on every branch it reaches at the box; Panda and Puma 560 on their first one."""
     robot = arms[name]
-    ws = _box(_centre(name, robot), 0.0015, branch)
+    centre = _centre(name, robot)
+    reachable = _reachable(robot, centre)
+    assert reachable, f"{name} reaches {centre} on no branch"
+    if name == "ur5" and NAMED_BRANCHES[which] not in reachable:
+        pytest.skip(f"the UR5 does not reach the test box on {NAMED_BRANCHES[which]!r}")
+    branch = NAMED_BRANCHES[which] if name == "ur5" else reachable[0]
+    ws = _box(centre, 0.0015, branch)
     sampled = compute_bounds(robot, ws, samples=32, show_progress=False)
     p = proof.proven_bounds(robot, ws, tol=0.1, sampled=sampled, time_limit=60)
     assert p.within_tol and p.branch == branch
@@ -223,7 +246,7 @@ def test_proven_bounds_enclose_sampled_and_dense_independent_sample(arms, name, 
 
 def test_narrow_box_gives_nearly_equal_proven_and_sampled(arms):
     robot = arms["ur5"]
-    ws = _box((0.42, 0.05, 0.2), 0.0002)
+    ws = _box((0.42, 0.05, 0.2), 0.0002, _reachable(robot, (0.42, 0.05, 0.2))[0])
     p = proof.proven_bounds(robot, ws, tol=0.01, time_limit=60)
     for q in proof._QUANTITIES:
         assert getattr(p, f"gap_{q}") <= 0.01
@@ -239,7 +262,8 @@ def test_box_touching_a_singularity_is_refused(arms):
     """
     robot = arms["ur5"]
     d = abs(robot.fk(np.array([0.0, -1.5, 1.0]))[1])  # q1 = 0: y is the constant offset
-    ws = Workspace((-0.0013, d, 0.498), (0.0027, d + 0.004, 0.502), 0.05, "elbow_up")
+    branch = _reachable(robot, (0.0007, d + 0.002, 0.5))[0]
+    ws = Workspace((-0.0013, d, 0.498), (0.0027, d + 0.004, 0.502), 0.05, branch)
     with pytest.raises(proof.ProofSingularError, match="could not be bounded away from 0") as info:
         proof.proven_bounds(robot, ws, tol=0.1, time_limit=60)
     err = info.value
@@ -250,8 +274,9 @@ def test_box_touching_a_singularity_is_refused(arms):
 
 
 def test_unreachable_box_is_refused(arms):
-    with pytest.raises(proof.ProofCoverageError, match="cannot be covered on the 'elbow_up' branch"):
-        proof.proven_bounds(arms["ur5"], _box((1.5, 0.0, 0.2), 0.01), tol=0.1, run_sampled=False)
+    b = NAMED_BRANCHES[0]
+    with pytest.raises(proof.ProofCoverageError, match=f"cannot be covered on the '{b}' branch"):
+        proof.proven_bounds(arms["ur5"], _box((1.5, 0.0, 0.2), 0.01, b), tol=0.1, run_sampled=False)
 
 
 def test_result_converts_to_plant_bounds():
@@ -263,8 +288,8 @@ def test_result_converts_to_plant_bounds():
 
 
 @pytest.mark.slow
-def test_larger_ur5_box_on_both_branches(arms):
-    for branch in ("elbow_up", "elbow_down"):
+def test_larger_ur5_box_on_every_branch(arms):
+    for branch in _reachable(arms["ur5"], (0.4, 0.0, 0.15)):
         ws = _box((0.4, 0.0, 0.15), 0.005, branch)
         p = proof.proven_bounds(arms["ur5"], ws, tol=0.05, time_limit=120)
         dense = _dense_sample(arms["ur5"], ws, 400, seed=2)
