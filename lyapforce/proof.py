@@ -17,8 +17,11 @@ The proof, for a Pinocchio arm on one IK branch over the workspace box ``W``:
    branch solution ``q_b`` is continuous on the connected ``W``, so it cannot cross a face
    and ``q_b(W) ⊂ Q0``. ``Q0`` is clipped to the joint limits, so the check also proves
    that the branch stays within them over the box.
-2. **Plant quantities over joint boxes.** The search bisects ``Q0``. A joint box whose
-   forward-kinematics enclosure misses ``W`` holds no point of the image and is dropped.
+2. **Plant quantities over joint boxes.** The search bisects ``Q0``. Each joint box is
+   first shrunk to the configurations in it that can map into ``W`` (a preconditioned
+   Gauss-Seidel step on the mean-value form of the forward kinematics); a box left empty,
+   or whose forward-kinematics enclosure misses ``W``, holds no point of the image and is
+   dropped.
    On the others, ``J``, ``∂J/∂q``, ``B_Q``, ``∂B_Q/∂q`` are enclosed from the Pinocchio
    model's own parameters (:mod:`lyapforce._intervals`), then ``B = J^{-T} B_Q J^{-1}``
    (3a) and ``D_i = ∂B/∂x_i`` (the formula of :mod:`lyapforce.robots`) with the ball
@@ -782,6 +785,47 @@ class _ChainPlant:
         inside = bool(np.all(x >= self.w_lo) and np.all(x <= self.w_hi))
         return q, x, inside
 
+    def contract(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Shrink the joint box to a box holding all its configurations that map into W.
+
+        One preconditioned Gauss-Seidel pass on ``fk(q) = fk(q_c) + J(ξ)(q − q_c) ∈ W``:
+        with ``Y ≈ J(q_c)^{-1}``, ``A = Y J(Q)`` and ``b = Y (W − fk(q_c))``, every such q
+        has ``A dq ∋ b``-compatible rows, so ``dq_k ∈ (b_k − Σ_{j≠k} A_kj dq_j) / A_kk``.
+        None when the box holds no such configuration.
+        """
+        Q = [hull(lo[i], hi[i]) for i in range(3)]
+        qc = 0.5 * (lo + hi)
+        kq = self.ev.evaluate(Q, derivatives=False, inertia=False)
+        pc = self.ev.fk([arb(float(v)) for v in qc])
+        Jm = np.array([[float(kq.J[i, j].mid()) for j in range(3)] for i in range(3)])
+        try:
+            Yf = np.linalg.inv(Jm)
+        except np.linalg.LinAlgError:
+            return lo, hi
+        if not np.all(np.isfinite(Yf)):
+            return lo, hi
+        Y = arb_mat([[float(v) for v in row] for row in Yf])
+        A = Y * kq.J
+        r = [hull(self.w_lo[i], self.w_hi[i]) - pc[i] for i in range(3)]
+        b = [Y[k, 0] * r[0] + Y[k, 1] * r[1] + Y[k, 2] * r[2] for k in range(3)]
+        dq = [Q[k] - float(qc[k]) for k in range(3)]
+        for k in range(3):
+            if A[k, k].contains(0):
+                continue
+            rest = b[k]
+            for j in range(3):
+                if j != k:
+                    rest = rest - A[k, j] * dq[j]
+            cand = rest / A[k, k]
+            if not cand.overlaps(dq[k]):
+                return None
+            dq[k] = cand.intersection(dq[k])
+        new_lo = np.array([max(lo[k], down(dq[k] + float(qc[k]))) for k in range(3)])
+        new_hi = np.array([min(hi[k], up(dq[k] + float(qc[k]))) for k in range(3)])
+        if np.any(new_lo > new_hi):
+            return None
+        return new_lo, new_hi
+
     def enclose(self, lo: np.ndarray, hi: np.ndarray) -> _Enclosure | str | None:
         """Enclosures over the joint box, ``"outside"`` if it misses the workspace, None if
         some Jacobian in it may be singular. ``D`` is the direct enclosure; :meth:`refine_D`
@@ -874,6 +918,9 @@ class _PointPlant:
 
     def split_weights(self, enc: _Enclosure | None, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         return hi - lo
+
+    def contract(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return lo, hi
 
     def _B(self, t: list[arb], t2: list[arb]) -> arb_mat:
         B = arb_mat(3, 3)
@@ -1104,6 +1151,10 @@ def proven_bounds(
         """Bound the box; False when it certainly misses the workspace."""
         nonlocal count
         count += 1
+        shrunk = plant.contract(b.lo, b.hi)
+        if shrunk is None:
+            return False
+        b.lo, b.hi = shrunk
         enc = plant.enclose(b.lo, b.hi)
         if isinstance(enc, str):
             return False
