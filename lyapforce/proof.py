@@ -790,7 +790,8 @@ class _ChainPlant:
 
         One preconditioned Gauss-Seidel pass on ``fk(q) = fk(q_c) + J(ξ)(q − q_c) ∈ W``:
         with ``Y ≈ J(q_c)^{-1}``, ``A = Y J(Q)`` and ``b = Y (W − fk(q_c))``, every such q
-        has ``A dq ∋ b``-compatible rows, so ``dq_k ∈ (b_k − Σ_{j≠k} A_kj dq_j) / A_kk``.
+        satisfies ``A' dq = b'`` for some ``A' ∈ A``, ``b' ∈ b`` (``dq = q − q_c``), so
+        ``dq_k ∈ (b_k − Σ_{j≠k} A_kj dq_j) / A_kk`` whenever ``A_kk`` excludes 0.
         None when the box holds no such configuration.
         """
         Q = [hull(lo[i], hi[i]) for i in range(3)]
