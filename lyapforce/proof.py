@@ -1168,14 +1168,26 @@ def proven_bounds(
             b.lam_min, b.lam_max = _eig_bounds_mv(enc.B, *enc.B_mv)
         else:
             b.lam_min, b.lam_max = _eig_bounds(enc.B)
-        if enc.pencil is not None and enc.B_mv is not None:
-            targets = (att.lam_min * (1.0 - tol), att.lam_max * (1.0 + tol))
-            b.lam_min, b.lam_max = _pencil_bounds(enc.pencil, b.lam_min, b.lam_max, enc.B_mv[0], targets)
         b.sigma = _sigma_min_lb_mv(enc.J, *enc.J_mv) if enc.J_mv is not None else _sigma_min_lb(enc.J)
         sigma_check(b)
+        # The sharper (costlier) bounds only where they can finish the box: a box whose
+        # σ_min(J) is not proved positive, or whose λ bounds stay outside the tolerance, is
+        # split anyway, and keeps the direct bounds (valid, only looser).
+        if b.sigma > 0.0 and enc.pencil is not None and enc.B_mv is not None:
+            targets = (att.lam_min * (1.0 - tol), att.lam_max * (1.0 + tol))
+            b.lam_min, b.lam_max = _pencil_bounds(enc.pencil, b.lam_min, b.lam_max, enc.B_mv[0], targets)
+        b.phi = _phi_frobenius(enc.D)
         target = att.phi * (1.0 + tol) if att.phi > 0 else 0.0
+        if b.phi <= target or not att.known or b.sigma <= 0.0:
+            return True
+        if max(
+            (att.lam_min - b.lam_min) / att.lam_min,
+            (b.lam_max - att.lam_max) / att.lam_max,
+            (att.sigma - b.sigma) / att.sigma,
+        ) > tol:
+            return True
         guide = b.phi_centre if math.isfinite(b.phi_centre) else _phi_mid(enc.D)
-        b.phi = _phi_ub(enc.D, target, guide)
+        b.phi = min(b.phi, _phi_ub(enc.D, target, guide))
         if b.phi > target and enc._ctx is not None and guide <= target:
             b.enc = enc = plant.refine_D(enc)
             b.phi = min(b.phi, _phi_ub(enc.D, target, guide))
