@@ -87,6 +87,7 @@ from .spec import PlantBounds, Workspace
 
 __all__ = [
     "PROVEN",
+    "WORST",
     "ProvenBounds",
     "ProofError",
     "ProofBudgetError",
@@ -102,6 +103,8 @@ Vec3 = tuple[float, float, float]
 
 #: ``kind`` of bounds proved by :func:`proven_bounds`.
 PROVEN = "proven"
+#: ``branch`` value asking for the worst case over every branch reachable at the box centre.
+WORST = "worst"
 #: Default relative gap between each proven bound and the best attained value.
 DEFAULT_TOL = 0.05
 #: Default budget: boxes evaluated.
@@ -206,6 +209,9 @@ class ProvenBounds:
         ``"joint"`` (rad or m: the search ran over joint boxes) or ``"operational"`` (m).
     face_pieces : int
         Pieces of the initial joint box's faces checked to prove it holds the branch.
+    branches : tuple of ProvenBounds
+        For ``branch="worst"``: the result on each branch, the top-level values being the
+        worst case over them (empty otherwise).
     notes : tuple of str
     """
 
@@ -239,6 +245,7 @@ class ProvenBounds:
     worst_boxes: dict[str, tuple[Vec3, Vec3]] = field(default_factory=dict)
     coordinates: str = "joint"
     face_pieces: int = 0
+    branches: tuple[ProvenBounds, ...] = ()
     notes: tuple[str, ...] = ()
 
     @property
@@ -1034,7 +1041,9 @@ def proven_bounds(
         The box in the base frame, m.
     branch : str, optional
         IK branch, as :meth:`lyapforce.robots.Robot.ik` names it (default
-        ``workspace.branch``).
+        ``workspace.branch``). ``"worst"`` proves every branch the robot's IK reaches at the
+        box centre and returns the worst case (smallest λ_m and σ_min(J), largest λ_M and
+        Φ), with the per-branch results in ``branches``.
     e_max : float, optional
         Error radius of (28), m (default ``workspace.e_max``); ``Φ = e_max φ``.
     x_inf : (3,) array, optional
@@ -1098,6 +1107,11 @@ def proven_bounds(
                 "the motion; enlarge the box or lower e_max.",
             )
 
+    if br == WORST and isinstance(robot, PinocchioRobot):
+        return _worst_over_branches(
+            robot, ws, em=em, x_inf=x_inf, tol=tol, max_boxes=max_boxes, t0=t0,
+            time_limit=float(time_limit), run_sampled=run_sampled,
+        )
     if isinstance(robot, PointRobot):
         plant: _ChainPlant | _PointPlant = _PointPlant(robot, lo, hi)
     elif isinstance(robot, PinocchioRobot):
@@ -1273,6 +1287,108 @@ def proven_bounds(
     if not done:
         raise ProofCoverageError(f"{robot.name}: no joint box maps into the workspace; check the box.")
     return _result(done, att, robot, br, ws, em, tol, count, t0, sampled, xi, ball_inside, notes, plant)
+
+
+def _branches_at(robot: PinocchioRobot, x: np.ndarray) -> list[str]:
+    """Named branches the robot's IK reaches at ``x``."""
+    if hasattr(robot, "ik_solutions"):
+        return list(robot.ik_solutions(x))
+    from .robots import BRANCHES
+
+    out = []
+    for b in BRANCHES:
+        if b in ("any", WORST):
+            continue
+        try:
+            robot.ik(x, branch=b)
+        except RobotModelError:
+            continue
+        out.append(b)
+    return out
+
+
+def _worst_over_branches(
+    robot: PinocchioRobot,
+    ws: Workspace,
+    *,
+    em: float,
+    x_inf: Sequence[float] | None,
+    tol: float,
+    max_boxes: int,
+    t0: float,
+    time_limit: float,
+    run_sampled: bool,
+) -> ProvenBounds:
+    """``branch="worst"``: prove each branch reachable at the box centre, keep the worst case."""
+    centre = 0.5 * (np.asarray(ws.lower, dtype=float) + np.asarray(ws.upper, dtype=float))
+    names = _branches_at(robot, centre)
+    if not names:
+        raise ProofCoverageError(
+            f"{robot.name}: no IK branch reaches the centre {_fmt(centre)} m of the box; move the box."
+        )
+    parts: list[ProvenBounds] = []
+    for b in names:
+        left = time_limit - (time.perf_counter() - t0)
+        used = sum(p.boxes for p in parts)
+        if left <= 0 or used >= max_boxes:
+            raise ProofBudgetError(
+                f"{robot.name}: the budget ran out after the branches {', '.join(p.branch for p in parts)} "
+                f"of {', '.join(names)}; raise max_boxes/time_limit.",
+                partial=parts[-1] if parts else None,
+            )
+        parts.append(
+            proven_bounds(
+                robot, ws, branch=b, e_max=em, x_inf=x_inf, tol=tol, max_boxes=max_boxes - used,
+                time_limit=left, run_sampled=run_sampled,
+            )
+        )
+
+    def pick(key: str, worst: str) -> ProvenBounds:
+        f = min if worst == "min" else max
+        return f(parts, key=lambda p: getattr(p, key))
+
+    pm, pM, pp, ps = (
+        pick("lambda_min", "min"), pick("lambda_max", "max"), pick("phi", "max"), pick("sigma_min_J", "min")
+    )
+
+    def worst_sampled(key: str, f) -> float | None:  # noqa: ANN001
+        vals = [getattr(p, key) for p in parts]
+        return None if any(v is None for v in vals) else f(vals)
+
+    att = (
+        min(p.attained_lambda_min for p in parts), max(p.attained_lambda_max for p in parts),
+        max(p.attained_phi for p in parts), min(p.attained_sigma_min_J for p in parts),
+    )
+    return dataclasses.replace(
+        pm,
+        lambda_min=pm.lambda_min, lambda_max=pM.lambda_max, phi=pp.phi, sigma_min_J=ps.sigma_min_J,
+        attained_lambda_min=att[0], attained_lambda_max=att[1], attained_phi=att[2],
+        attained_sigma_min_J=att[3],
+        gap_lambda_min=abs(pm.lambda_min - att[0]) / att[0],
+        gap_lambda_max=abs(pM.lambda_max - att[1]) / att[1],
+        gap_phi=abs(pp.phi - att[2]) / att[2] if att[2] > 0 else 0.0,
+        gap_sigma_min_J=abs(ps.sigma_min_J - att[3]) / att[3],
+        sampled_lambda_min=worst_sampled("sampled_lambda_min", min),
+        sampled_lambda_max=worst_sampled("sampled_lambda_max", max),
+        sampled_phi=worst_sampled("sampled_phi", max),
+        sampled_sigma_min_J=worst_sampled("sampled_sigma_min_J", min),
+        branch=WORST,
+        workspace=dataclasses.replace(ws, branch=WORST),
+        boxes=sum(p.boxes for p in parts),
+        leaves=sum(p.leaves for p in parts),
+        seconds=time.perf_counter() - t0,
+        worst_boxes={
+            "lambda_min": pm.worst_boxes["lambda_min"], "lambda_max": pM.worst_boxes["lambda_max"],
+            "phi": pp.worst_boxes["phi"], "sigma_min_J": ps.worst_boxes["sigma_min_J"],
+        },
+        face_pieces=sum(p.face_pieces for p in parts),
+        branches=tuple(parts),
+        notes=(
+            f"worst case over the branches {', '.join(names)} (those reached at the box centre): "
+            f"lambda_min from {pm.branch}, lambda_max from {pM.branch}, phi from {pp.branch}, "
+            f"sigma_min_J from {ps.branch}",
+        ),
+    )
 
 
 def _fmt(v: np.ndarray | Sequence[float]) -> str:

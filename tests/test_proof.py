@@ -9,6 +9,7 @@ within the requested gap of the attained value.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -16,6 +17,7 @@ import pytest
 from flint import arb, arb_mat
 
 from lyapforce import proof
+from lyapforce import spec as _spec
 from lyapforce._intervals import ChainEvaluator, chain_from_pinocchio, jet
 from lyapforce.bounds import compute_bounds, phi_unit
 from lyapforce.errors import LyapforceError, SingularWorkspaceError, SpecError
@@ -34,6 +36,8 @@ def arms():
 
 #: Named IK branches (whatever lyapforce.robots calls them), not the catch-alls.
 NAMED_BRANCHES = tuple(b for b in BRANCHES if b not in ("any", "worst"))
+#: The UR5's own branches: shoulder × elbow where lyapforce names them so (issue 11).
+UR5_BRANCHES = tuple(getattr(_spec, "ARM_BRANCHES", NAMED_BRANCHES))
 
 
 def _reachable(robot, x) -> list[str]:  # noqa: ANN001
@@ -219,8 +223,8 @@ def test_error_ball_must_lie_inside_the_box():
 # --------------------------------------------------------------------------- real arms
 @pytest.mark.parametrize(
     ("name", "which"),
-    [("ur5", i) for i in range(len(NAMED_BRANCHES))] + [("panda", 0), ("puma560", 0)],
-    ids=[f"ur5-{b}" for b in NAMED_BRANCHES] + ["panda", "puma560"],
+    [("ur5", i) for i in range(len(UR5_BRANCHES))] + [("panda", 0), ("puma560", 0)],
+    ids=[f"ur5-{b}" for b in UR5_BRANCHES] + ["panda", "puma560"],
 )
 def test_proven_bounds_enclose_sampled_and_dense_independent_sample(arms, name, which):
     """UR5 on every branch it reaches at the box; Panda and Puma 560 on their first one."""
@@ -228,9 +232,8 @@ def test_proven_bounds_enclose_sampled_and_dense_independent_sample(arms, name, 
     centre = _centre(name, robot)
     reachable = _reachable(robot, centre)
     assert reachable, f"{name} reaches {centre} on no branch"
-    if name == "ur5" and NAMED_BRANCHES[which] not in reachable:
-        pytest.skip(f"the UR5 does not reach the test box on {NAMED_BRANCHES[which]!r}")
-    branch = NAMED_BRANCHES[which] if name == "ur5" else reachable[0]
+    branch = UR5_BRANCHES[which] if name == "ur5" else reachable[0]
+    assert branch in reachable, f"{name} does not reach the test box on {branch!r}"
     ws = _box(centre, 0.0015, branch)
     sampled = compute_bounds(robot, ws, samples=32, show_progress=False)
     p = proof.proven_bounds(robot, ws, tol=0.1, sampled=sampled, time_limit=60)
@@ -293,4 +296,20 @@ def test_larger_ur5_box_on_every_branch(arms):
         ws = _box((0.4, 0.0, 0.15), 0.005, branch)
         p = proof.proven_bounds(arms["ur5"], ws, tol=0.05, time_limit=120)
         dense = _dense_sample(arms["ur5"], ws, 400, seed=2)
+        _assert_encloses(p, dense["lam_min"], dense["lam_max"], dense["phi"], dense["sigma"])
+
+
+def test_worst_branch_dominates_every_branch(arms):
+    """``branch="worst"``: one proof per branch reached at the centre, the worst case on top."""
+    robot = arms["ur5"]
+    ws = _box((0.4, 0.0, 0.15), 0.001)
+    p = proof.proven_bounds(robot, ws, branch=proof.WORST, tol=0.1, time_limit=120)
+    assert p.branch == proof.WORST and len(p.branches) == len(_reachable(robot, (0.4, 0.0, 0.15)))
+    assert len(p.branches) >= 2
+    assert p.lambda_min == min(b.lambda_min for b in p.branches)
+    assert p.lambda_max == max(b.lambda_max for b in p.branches)
+    assert p.phi == max(b.phi for b in p.branches)
+    assert p.sigma_min_J == min(b.sigma_min_J for b in p.branches)
+    for b in p.branches:
+        dense = _dense_sample(robot, dataclasses.replace(ws, branch=b.branch), 40)
         _assert_encloses(p, dense["lam_min"], dense["lam_max"], dense["phi"], dense["sigma"])
