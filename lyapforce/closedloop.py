@@ -69,7 +69,7 @@ __all__ = [
 @lru_cache(maxsize=1)
 def forms() -> Any:
     """The lambdified forms of the derivation (:func:`lyapforce.symbolic.numeric_forms`)."""
-    from .symbolic import numeric_forms
+    from ._forms import numeric_forms  # the same function, without importing sympy
 
     return numeric_forms()
 

@@ -44,9 +44,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import control
 import numpy as np
 
 from .closedloop import (
@@ -63,6 +62,9 @@ from .closedloop import (
 from .errors import SpecError
 from .spec import Gains, PlantBounds
 from .tolerances import LINEAR_STABILITY_RTOL
+
+if TYPE_CHECKING:  # python-control is imported by state_space only (it loads matplotlib)
+    import control
 
 __all__ = [
     "StiffnessLike",
@@ -112,6 +114,8 @@ def state_space(
     control.StateSpace
         ``ss(F_0, [B⁻¹; 0; 0], [0 I 0], 0)``, 7 states, 3 inputs, 3 outputs.
     """
+    import control
+
     F = closed_loop_matrix(gains, B, stiffness, normal)
     Bm = inertia_matrix(B)
     Bin = np.zeros((7, 3))

@@ -42,6 +42,14 @@ import numpy as np
 import sympy as sp
 
 from . import paper
+from ._forms import (
+    ARRAY_ARGUMENTS,
+    SCALAR_ARGUMENTS,
+    STATE_SCALARS,
+    NumericForm,
+    NumericForms,
+    numeric_forms,
+)
 from .errors import LyapforceError, SpecError
 
 __all__ = [
@@ -1060,30 +1068,11 @@ def derive() -> Derivation:
     return _derive_all()
 
 
-#: Array arguments the numeric forms take besides the scalars of :data:`SYMBOLS`: name ->
-#: shape. ``B``, ``Binv`` (B⁻¹ written with its own symbols, as in F (27)) are symmetric
-#: (only the upper triangle is read); ``n`` must be a unit vector (the forms are reduced
-#: with ``nᵀn = 1``); ``xdot``, ``e`` (m/s, m) and ``s_n`` (m·s) are the coordinates z of
-#: (25); ``x0``, ``x_d`` (m), ``f_dn`` (N) and ``w = ∫₀ᵗ Δf dτ`` (N·s) are the plane, the
-#: set points and the force integral of (16).
-ARRAY_ARGUMENTS: dict[str, tuple[int, ...]] = {
-    "B": (3, 3),
-    "Binv": (3, 3),
-    "n": (3,),
-    "xdot": (3,),
-    "e": (3,),
-    "x0": (3,),
-    "x_d": (3,),
-    "w": (3,),
-}
-
-#: Scalar arguments of the state and the task (not symbols of the conditions).
-STATE_SCALARS: tuple[str, ...] = ("s_n", "f_dn")
-
-
 @functools.lru_cache(maxsize=1)
 def _argument_table() -> dict[sp.Symbol, tuple[str, tuple[int, ...]]]:
     """Every symbol a numeric form may contain -> (keyword, index into that keyword's array)."""
+    if tuple(SYMBOLS) != SCALAR_ARGUMENTS:
+        raise DerivationError(f"SYMBOLS {tuple(SYMBOLS)} and the forms' scalar arguments {SCALAR_ARGUMENTS} differ")
     S = _make_symbols()
     table: dict[sp.Symbol, tuple[str, tuple[int, ...]]] = {s_: (name, ()) for name, s_ in SYMBOLS.items()}
     table[S.s_n] = ("s_n", ())
@@ -1096,208 +1085,3 @@ def _argument_table() -> dict[sp.Symbol, tuple[str, tuple[int, ...]]]:
                 idx = (i, j) if len(shape) == 2 else (i,)
                 table.setdefault(m[i, j], (name, idx))  # symmetric: the upper triangle comes first
     return table
-
-
-class NumericForm:
-    """A lambdified (numpy) form of a derived expression, called with keyword arguments.
-
-    Keywords are the names of :data:`SYMBOLS` (scalars), of :data:`ARRAY_ARGUMENTS` (arrays
-    whose trailing axes have the stated shape) and of :data:`STATE_SCALARS`; extra keywords
-    are ignored; leading axes broadcast. The expression is lambdified once, on the first
-    call, as one function of all its entries (common subexpressions eliminated).
-
-    Parameters
-    ----------
-    name : str
-        What the form computes (for messages).
-    expr : sympy Expr or Matrix
-        The expression; a Matrix gives arrays of shape ``broadcast + matrix.shape``.
-    kind : str
-        ``"value"`` (float array), ``"condition"`` (bool array, ``expr > 0``) or ``"matrix"``.
-    """
-
-    def __init__(self, name: str, expr: Any, kind: str = "value") -> None:
-        self.name = name
-        self.kind = kind
-        self.expr = expr
-        entries = list(expr) if isinstance(expr, sp.MatrixBase) else [expr]
-        free = set().union(*(sp.sympify(t).free_symbols for t in entries))
-        table = _argument_table()
-        unknown = free - set(table)
-        if unknown:
-            raise DerivationError(f"{name}: symbols {sorted(map(str, unknown))} are not form arguments")
-        syms = sorted(free, key=lambda s_: (table[s_][0], table[s_][1]))
-        self._where: tuple[tuple[str, tuple[int, ...]], ...] = tuple(table[s_] for s_ in syms)
-        #: The keyword arguments the form needs, sorted.
-        self.args: tuple[str, ...] = tuple(sorted({w[0] for w in self._where}))
-        self.shape: tuple[int, ...] = ()
-        if isinstance(expr, sp.MatrixBase):  # a column vector gives shape (rows,)
-            self.shape = (expr.rows,) if expr.cols == 1 else tuple(expr.shape)
-        self._syms, self._entries = syms, entries
-        self._compiled: Any = None
-
-    @property
-    def _fn(self) -> Any:
-        """The lambdified function, built on first use (once): a process that never evaluates
-        a form does not pay for lambdifying it."""
-        if self._compiled is None:
-            self._compiled = sp.lambdify(self._syms, self._entries, modules="numpy", cse=True)
-        return self._compiled
-
-    def __repr__(self) -> str:
-        return f"NumericForm({self.name!r}, args={self.args}, kind={self.kind!r})"
-
-    def __call__(self, **kwargs: Any) -> np.ndarray:
-        """Evaluate at the given keyword values (see :data:`SYMBOLS` and :data:`ARRAY_ARGUMENTS`)."""
-        missing = [a for a in self.args if a not in kwargs]
-        if missing:
-            raise SpecError(missing[0], f"{self.name} needs keyword arguments {list(self.args)}; missing {missing}.")
-        arrays: dict[str, np.ndarray] = {}
-        batch: list[tuple[int, ...]] = []
-        for a in self.args:
-            v = np.asarray(kwargs[a], dtype=float)
-            tail = ARRAY_ARGUMENTS.get(a, ())
-            if tail and v.shape[v.ndim - len(tail):] != tail:
-                raise SpecError(a, f"{self.name}: {a} must have trailing shape {tail}, got {v.shape}.")
-            arrays[a] = v
-            batch.append(v.shape[: v.ndim - len(tail)])
-        shape = np.broadcast_shapes(*batch) if batch else ()
-        vals = [arrays[a][(..., *idx)] if idx else arrays[a] for a, idx in self._where]
-        if shape == ():  # one point: Python floats (numpy scalar arithmetic is several times slower)
-            try:
-                flat = np.array(self._fn(*(float(v) for v in vals)), dtype=float)
-            except ArithmeticError:  # overflow or 1/0: numpy's inf/nan semantics instead
-                flat = np.array(self._fn(*vals), dtype=float)
-            if self.kind == "matrix":
-                return flat.reshape(self.shape)
-            return flat[0] > 0 if self.kind == "condition" else flat[0]
-        outs = [np.broadcast_to(np.asarray(o, dtype=float), shape) for o in self._fn(*vals)]
-        if self.kind == "matrix":
-            return np.stack(outs, axis=-1).reshape(shape + self.shape)
-        out = np.array(outs[0], dtype=float)
-        return out > 0 if self.kind == "condition" else out
-
-
-#: The groups of :class:`NumericForms`: attribute -> prefix of the forms' names.
-_GROUPS: dict[str, str] = {
-    "conditions": "condition ",
-    "slack": "slack ",
-    "rho_lower": "rho_lower ",
-    "rho_upper": "rho_upper ",
-    "blocks": "block ",
-}
-
-
-@dataclass(frozen=True)
-class NumericForms(Mapping[str, NumericForm]):
-    """Every lambdified form of the derivation, by name (see :func:`numeric_forms`).
-
-    A mapping ``name -> NumericForm``, so that the forms can be listed, cached or compiled
-    without knowing their names. The names:
-
-    * ``"condition 41"``, ``"condition 42"``, ``"condition 43"``: bool arrays (the strict
-      inequality of (41)–(43) holds); ``"slack 41"`` ...: ``lhs − rhs`` of the derived
-      ``lhs > rhs`` (units of that condition).
-    * ``"rho_lower 42"``, ``"rho_upper 41"``, ``"rho_upper 43"``: the ends of the ρ window, 1/s.
-    * ``"block Q38"``, ``"block P40_xe"``, ``"block P40_s"``: 2×2 blocks of (38) and (40).
-    * ``"sdot_coefficient"``: ``k (ρ k'_F − k_I)`` of (36)/(38).
-    * ``"F0"``: the 7×7 closed-loop matrix F of (27) at ``ẋ = 0`` (``C = 0``), in ``Binv``.
-    * ``"P"``: the 7×7 Lyapunov matrix of (30), in ``B``.
-    * ``"V"``: ``V = ½ zᵀ P z`` of (29) (= (39) with ``ṡ_n = nᵀe``), in ``xdot``, ``e``, ``s_n``.
-    * ``"x_inf"``: the equilibrium (12), in ``n``, ``x0``, ``x_d``, ``f_dn``, ``k``.
-    * ``"s_n"``: the integral coordinate of (22) from the force integral ``w`` (19), (22).
-    * ``"omega_inf"``: ω∞, the force integral ``w = n ω`` at the equilibrium (12), N·s.
-
-    Attributes
-    ----------
-    forms : dict of str to NumericForm
-        All forms, by the names above.
-    """
-
-    forms: dict[str, NumericForm]
-
-    def __getitem__(self, name: str) -> NumericForm:
-        return self.forms[name]
-
-    def __iter__(self) -> Any:
-        return iter(self.forms)
-
-    def __len__(self) -> int:
-        return len(self.forms)
-
-    def _group(self, attr: str) -> dict[str, NumericForm]:
-        prefix = _GROUPS[attr]
-        return {k[len(prefix):]: f for k, f in self.forms.items() if k.startswith(prefix)}
-
-    @functools.cached_property
-    def conditions(self) -> dict[str, NumericForm]:
-        """``"41"``, ``"42"``, ``"43"`` -> bool array (the strict inequality holds)."""
-        return self._group("conditions")
-
-    @functools.cached_property
-    def slack(self) -> dict[str, NumericForm]:
-        """Same keys -> ``lhs - rhs`` of the derived ``lhs > rhs``."""
-        return self._group("slack")
-
-    @functools.cached_property
-    def rho_lower(self) -> dict[str, NumericForm]:
-        """Lower ends of the ρ window keyed by condition (``"42"``), 1/s."""
-        return self._group("rho_lower")
-
-    @functools.cached_property
-    def rho_upper(self) -> dict[str, NumericForm]:
-        """Upper ends of the ρ window keyed by condition (``"41"``, ``"43"``), 1/s."""
-        return self._group("rho_upper")
-
-    @functools.cached_property
-    def blocks(self) -> dict[str, NumericForm]:
-        """``"Q38"``, ``"P40_xe"``, ``"P40_s"`` -> arrays of shape ``broadcast + (2, 2)``."""
-        return self._group("blocks")
-
-    @property
-    def sdot_coefficient(self) -> NumericForm:
-        """``k (ρ k'_F − k_I)``."""
-        return self.forms["sdot_coefficient"]
-
-
-@functools.lru_cache(maxsize=1)
-def numeric_forms() -> NumericForms:
-    """Lambdify the conditions, ρ window, blocks and closed-loop objects of :func:`derive`.
-
-    Returns
-    -------
-    NumericForms
-        Cached. Every callable takes keyword arguments named as in :data:`SYMBOLS`
-        (``kp, kd, kf, ki, rho, lambda_max, lambda_min, phi, beta, k``) and
-        :data:`ARRAY_ARGUMENTS` (extras ignored) and broadcasts over numpy arrays.
-
-    Examples
-    --------
-    >>> from lyapforce.symbolic import numeric_forms
-    >>> nf = numeric_forms()
-    >>> bool(nf.conditions["42"](rho=1.0, kf=0.5, ki=1.0))
-    True
-    >>> nf["F0"].shape
-    (7, 7)
-    """
-    d = derive()
-    o = d.objects
-    forms: dict[str, NumericForm] = {}
-    for eq, r in d.conditions.items():
-        forms[f"condition {eq}"] = NumericForm(f"condition ({eq})", r.lhs - r.rhs, "condition")
-    for eq, r in d.conditions.items():
-        forms[f"slack {eq}"] = NumericForm(f"slack of ({eq})", r.lhs - r.rhs)
-    for eq, b in d.rho_window.lower.items():
-        forms[f"rho_lower {eq}"] = NumericForm(f"rho lower bound ({eq})", b)
-    for eq, b in d.rho_window.upper.items():
-        forms[f"rho_upper {eq}"] = NumericForm(f"rho upper bound ({eq})", b)
-    for name, m in d.blocks.items():
-        forms[f"block {name}"] = NumericForm(name, m, "matrix")
-    forms["sdot_coefficient"] = NumericForm("sdot_n^2 coefficient", d.sdot_coefficient)
-    forms["F0"] = NumericForm("F0, eq. (27) at xdot = 0", o["F0"], "matrix")
-    forms["P"] = NumericForm("P, eq. (30)", o["P"], "matrix")
-    forms["V"] = NumericForm("V, eq. (29)", o["V"])
-    forms["x_inf"] = NumericForm("x_inf, eq. (12)", o["x_inf"], "matrix")
-    forms["s_n"] = NumericForm("s_n, eq. (22)", o["s_n"])
-    forms["omega_inf"] = NumericForm("omega_inf, the force integral at the equilibrium (12)", o["omega_inf"])
-    return NumericForms(forms)

@@ -1,32 +1,55 @@
 """``lyapforce derive``: the symbolic rebuild of the proof, its errata table, LaTeX or JSON.
 
-A thin layer over :func:`lyapforce.symbolic.derive`. Text output (rich) by default;
-``--latex`` prints a LaTeX fragment (the derived conditions, rho window, blocks and the
-equation table); ``--json`` prints :meth:`~lyapforce.symbolic.Derivation.to_document`.
+A thin layer over :func:`lyapforce.symbolic.derive`, answered from the derivation's results
+shipped with the package (:func:`lyapforce._forms.derivation_report`; no sympy is imported)
+unless they do not match the derivation's source or ``--rebuild`` is given. Text output
+(rich) by default; ``--latex`` prints a LaTeX fragment (the derived conditions, rho window,
+blocks and the equation table); ``--json`` prints
+:meth:`~lyapforce.symbolic.Derivation.to_document`, with ``"seconds"`` the time taken to
+obtain it and ``"source"`` ``"shipped"`` or ``"derived"``.
 """
 
 from __future__ import annotations
 
 import io
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
 
-import sympy as sp
 import typer
-from rich.console import Console
-from rich.table import Table
 
-from ..symbolic import Derivation, derive, rho_window_text
 from ._common import emit_json, fail, guarded
+
+if TYPE_CHECKING:  # sympy is imported only when the derivation runs in this process
+    from ..symbolic import Derivation
 
 __all__ = ["register", "derive_command", "render_text", "render_latex"]
 
 
-def render_text(d: Derivation, *, width: int = 160) -> str:
+def _report(d: Derivation | Mapping[str, Any]) -> Mapping[str, Any]:
+    """The report of :func:`lyapforce._forms.derivation_report` for ``d`` (a Derivation or a report)."""
+    if isinstance(d, Mapping):
+        return d
+    from .._codegen import report_of
+
+    report = report_of(d)
+    report["document"].update(seconds=d.seconds, source="derived")
+    return report
+
+
+def _origin_text(doc: Mapping[str, Any]) -> str:
+    if doc.get("source") == "shipped":
+        return (f"results shipped with lyapforce for this derivation's source, loaded in {doc['seconds']:.2f} s "
+                "(--rebuild re-derives)")
+    return f"derivation took {doc['seconds']:.2f} s"
+
+
+def render_text(d: Derivation | Mapping[str, Any], *, width: int = 160) -> str:
     """Summary and errata table as text (rich, no colour).
 
     Parameters
     ----------
-    d : Derivation
-        The derivation to print.
+    d : Derivation or dict
+        The derivation to print, or its report (:func:`lyapforce._forms.derivation_report`).
     width : int
         Console width in characters.
 
@@ -34,32 +57,38 @@ def render_text(d: Derivation, *, width: int = 160) -> str:
     -------
     str
     """
+    from rich.console import Console
+    from rich.table import Table
+
+    doc = _report(d)["document"]
     buf = io.StringIO()
     con = Console(file=buf, width=width, no_color=True, highlight=False, markup=False, emoji=False)
-    n_ok = sum(p.holds for p in d.proofs)
+    n_ok = sum(p["holds"] for p in doc["proofs"])
     con.print(
         "Symbolic rebuild of Chiaverini & Siciliano's proof from (2), (6)/(8) and (16) alone: "
         "general symmetric B(x), its Christoffel C, a general unit normal n (n^T n = 1 by reduction)."
     )
-    con.print(f"identities proven (residual reduced to 0): {n_ok}/{len(d.proofs)}; derivation took {d.seconds:.2f} s")
+    con.print(f"identities proven (residual reduced to 0): {n_ok}/{len(doc['proofs'])}; {_origin_text(doc)}")
     con.print("")
     con.print("derived sufficient conditions (Schur complements of the 2x2 blocks of (38) and (40)):")
-    for eq, cc in d.condition_checks.items():
-        verdict = "agrees with print" if cc.agrees else f"DIFFERS from print: {sp.sstr(cc.printed.lhs)} > {sp.sstr(cc.printed.rhs)}"
-        con.print(f"  ({eq}) {sp.sstr(cc.derived.lhs)} > {sp.sstr(cc.derived.rhs)}   [{verdict}]")
-        con.print(f"        from {cc.origin}")
-    con.print(f"  rho window: {rho_window_text(d.rho_window)}")
-    con.print(f"  sdot_n^2 coefficient in (36)/(38): {sp.sstr(d.sdot_coefficient)}")
+    conds = doc["conditions"]
+    for eq in (k for k in conds if k != "rho_window"):
+        cc = conds[eq]
+        verdict = "agrees with print" if cc["agrees"] else f"DIFFERS from print: {cc['printed']}"
+        con.print(f"  ({eq}) {cc['derived']}   [{verdict}]")
+        con.print(f"        from {cc['origin']}")
+    con.print(f"  rho window: {conds['rho_window']['text']}")
+    con.print(f"  sdot_n^2 coefficient in (36)/(38): {doc['sdot_coefficient']}")
     con.print("")
     table = Table(title="errata: printed vs derived, eqs. (12)-(43)", show_lines=True)
     for col, kw in (("eq", {"no_wrap": True}), ("verdict", {"no_wrap": True}), ("printed", {"ratio": 3}),
                     ("derived", {"ratio": 3}), ("note / assumption", {"ratio": 4})):
         table.add_column(col, **kw)
-    for c in d.equations:
-        note = c.note + (f"\nassumes: {c.assumption}" if c.assumption else "")
-        table.add_row(f"({c.eq})", "agrees" if c.agrees else "DIFFERS", c.printed, c.derived, note)
+    for c in doc["equations"]:
+        note = c["note"] + (f"\nassumes: {c['assumption']}" if c["assumption"] else "")
+        table.add_row(f"({c['eq']})", "agrees" if c["agrees"] else "DIFFERS", c["printed"], c["derived"], note)
     con.print(table)
-    differs = [c.eq for c in d.equations if not c.agrees]
+    differs = [c["eq"] for c in doc["equations"] if not c["agrees"]]
     con.print(f"differing from the print: {', '.join(f'({e})' for e in differs) or 'none'}")
     return buf.getvalue()
 
@@ -71,39 +100,43 @@ def _tex_escape(text: str) -> str:
     return text
 
 
-def render_latex(d: Derivation) -> str:
+def render_latex(d: Derivation | Mapping[str, Any]) -> str:
     """LaTeX fragment: derived conditions, rho window, blocks and the errata table.
 
     Parameters
     ----------
-    d : Derivation
-        The derivation to print.
+    d : Derivation or dict
+        The derivation to print, or its report (:func:`lyapforce._forms.derivation_report`).
 
     Returns
     -------
     str
         Needs ``amsmath`` and ``longtable``.
     """
+    report = _report(d)
+    doc, tex = report["document"], report["latex"]
     out = [r"% lyapforce derive --latex", r"\begin{align}"]
     rows = []
-    for eq, cc in d.condition_checks.items():
-        rows.append(rf"  {sp.latex(cc.derived)} \tag{{{eq}}}")
+    for eq, cond in tex["conditions"].items():
+        rows.append(rf"  {cond} \tag{{{eq}}}")
     out.append(" \\\\\n".join(rows))
     out += [r"\end{align}", r"\begin{equation*}"]
-    lo = r",\ ".join(sp.latex(v) for v in d.rho_window.lower.values())
-    hi = r",\ ".join(sp.latex(v) for v in d.rho_window.upper.values())
+    lo = r",\ ".join(tex["rho_lower"].values())
+    hi = r",\ ".join(tex["rho_upper"].values())
     out.append(rf"  \max\left({lo}\right) < \rho < \min\left({hi}\right)")
     out += [r"\end{equation*}", r"\begin{gather*}"]
+    blocks = tex["blocks"]
     out.append(
-        rf"  Q_{{38}} = {sp.latex(d.blocks['Q38'])},\quad P_{{40,xe}}(\beta) = {sp.latex(d.blocks['P40_xe'])},"
-        rf"\quad P_{{40,s}} = {sp.latex(d.blocks['P40_s'])},\quad k(\rho k'_F - k_I) = {sp.latex(d.sdot_coefficient)}"
+        rf"  Q_{{38}} = {blocks['Q38']},\quad P_{{40,xe}}(\beta) = {blocks['P40_xe']},"
+        rf"\quad P_{{40,s}} = {blocks['P40_s']},\quad k(\rho k'_F - k_I) = {tex['sdot_coefficient']}"
     )
     out += [r"\end{gather*}", r"\begin{longtable}{llp{0.3\textwidth}p{0.3\textwidth}p{0.25\textwidth}}",
             r"eq & verdict & printed & derived & note \\ \hline"]
-    for c in d.equations:
+    for c in doc["equations"]:
+        printed_latex, derived_latex = tex["equations"][c["eq"]]
         out.append(
-            rf"({c.eq}) & {'agrees' if c.agrees else 'DIFFERS'} & ${c.printed_latex}$ & ${c.derived_latex}$ & "
-            rf"{_tex_escape(c.note)} \\"
+            rf"({c['eq']}) & {'agrees' if c['agrees'] else 'DIFFERS'} & ${printed_latex}$ & ${derived_latex}$ & "
+            rf"{_tex_escape(c['note'])} \\"
         )
     out.append(r"\end{longtable}")
     return "\n".join(out) + "\n"
@@ -113,17 +146,41 @@ def render_latex(d: Derivation) -> str:
 def derive_command(
     latex: bool = typer.Option(False, "--latex", help="Print LaTeX instead of the table."),
     json_out: bool = typer.Option(False, "--json", help="Print the derivation document as JSON."),
+    rebuild: bool = typer.Option(
+        False, "--rebuild", help="Run the sympy derivation again (about 2 s) instead of using the results "
+        "shipped with lyapforce; says on stderr whether the shipped results equal it."
+    ),
 ) -> None:
     """Rebuild the paper's proof symbolically and print the errata table (printed vs derived)."""
     if latex and json_out:
         fail("--latex and --json are exclusive; choose one.")
-    d = derive()
+    from .._forms import derivation_report, shipped_status
+
+    report = derivation_report(rebuild=rebuild)
+    if rebuild:
+        typer.echo(_shipped_verdict(shipped_status()), err=True)
     if json_out:
-        emit_json(d.to_document())
+        emit_json(report["document"])
     elif latex:
-        typer.echo(render_latex(d), nl=False)
+        typer.echo(render_latex(report), nl=False)
     else:
-        typer.echo(render_text(d), nl=False)
+        typer.echo(render_text(report), nl=False)
+
+
+def _shipped_verdict(status: Any) -> str:  # noqa: ANN401 - a ShippedStatus
+    """One line: do the shipped results equal the derivation that just ran?"""
+    if not status.usable:
+        return f"note: shipped results not used: {status.reason}"
+    from pathlib import Path
+
+    from .. import _forms
+    from .._codegen import module_source
+
+    shipped = (Path(_forms.__file__).resolve().parent / _forms.SHIPPED_MODULE).read_text(encoding="utf-8")
+    if module_source() == shipped:
+        return "note: the shipped results equal this derivation's, form for form and verdict for verdict."
+    return ("note: the shipped results DIFFER from this derivation's (another sympy version?); "
+            "regenerate them with `python -m lyapforce._codegen`.")
 
 
 def register(app: typer.Typer) -> None:

@@ -1,0 +1,248 @@
+"""Generate ``lyapforce/_derived.py``: the derivation's numeric forms and report, as source.
+
+Run ``python -m lyapforce._codegen`` after any change to the derivation (``symbolic.py``,
+``paper.py`` or this file); a test fails until the shipped module equals what this module
+generates from a fresh :func:`lyapforce.symbolic.derive`. The generated module holds
+
+* ``SOURCE_HASH``: :func:`lyapforce._forms.source_hash` of the source it was generated from;
+* ``FORMS``: ``key -> (name, kind, where, shape, function)``, each function the numpy source
+  of one lambdified form (common subexpressions eliminated, as ``sympy.lambdify(...,
+  cse=True)`` does), printed by sympy's ``NumPyPrinter``;
+* ``REPORT``: :func:`report_of` of the derivation (the document of ``derive --json`` and the
+  LaTeX strings of ``derive --latex``), every verdict as the derivation computed it.
+
+This module imports sympy; it runs only when generating, or when the shipped results cannot
+be used (:func:`lyapforce._forms.shipped_status`) and the derivation runs in process.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import pprint
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import sympy as sp
+from sympy.printing.numpy import NumPyPrinter
+
+from . import _forms
+from ._forms import NumericForm, NumericForms
+from .symbolic import Derivation, DerivationError, _argument_table, derive
+
+__all__ = ["form_table", "derived_forms", "report_of", "module_source", "write_module", "main"]
+
+
+def form_table(d: Derivation) -> list[tuple[str, str, Any, str]]:
+    """Every numeric form of the derivation: ``(key, name, expression, kind)``.
+
+    The keys are those documented in :class:`lyapforce._forms.NumericForms`.
+
+    Parameters
+    ----------
+    d : Derivation
+        The derivation (:func:`lyapforce.symbolic.derive`).
+
+    Returns
+    -------
+    list of tuple
+        In a fixed order.
+    """
+    o = d.objects
+    out: list[tuple[str, str, Any, str]] = []
+    for eq, r in d.conditions.items():
+        out.append((f"condition {eq}", f"condition ({eq})", r.lhs - r.rhs, "condition"))
+    for eq, r in d.conditions.items():
+        out.append((f"slack {eq}", f"slack of ({eq})", r.lhs - r.rhs, "value"))
+    for eq, b in d.rho_window.lower.items():
+        out.append((f"rho_lower {eq}", f"rho lower bound ({eq})", b, "value"))
+    for eq, b in d.rho_window.upper.items():
+        out.append((f"rho_upper {eq}", f"rho upper bound ({eq})", b, "value"))
+    for name, m in d.blocks.items():
+        out.append((f"block {name}", name, m, "matrix"))
+    out.append(("sdot_coefficient", "sdot_n^2 coefficient", d.sdot_coefficient, "value"))
+    out.append(("F0", "F0, eq. (27) at xdot = 0", o["F0"], "matrix"))
+    out.append(("P", "P, eq. (30)", o["P"], "matrix"))
+    out.append(("V", "V, eq. (29)", o["V"], "value"))
+    out.append(("x_inf", "x_inf, eq. (12)", o["x_inf"], "matrix"))
+    out.append(("s_n", "s_n, eq. (22)", o["s_n"], "value"))
+    out.append(("omega_inf", "omega_inf, the force integral at the equilibrium (12)", o["omega_inf"], "value"))
+    return out
+
+
+def _layout(name: str, expr: Any) -> tuple[list[sp.Symbol], list[Any], tuple, tuple[int, ...]]:
+    """Arguments (sorted by keyword and index), entries, ``where`` and shape of one form."""
+    entries = list(expr) if isinstance(expr, sp.MatrixBase) else [expr]
+    free = set().union(*(sp.sympify(t).free_symbols for t in entries))
+    table = _argument_table()
+    unknown = free - set(table)
+    if unknown:
+        raise DerivationError(f"{name}: symbols {sorted(map(str, unknown))} are not form arguments")
+    syms = sorted(free, key=lambda s_: (table[s_][0], table[s_][1]))
+    where = tuple(table[s_] for s_ in syms)
+    shape: tuple[int, ...] = ()
+    if isinstance(expr, sp.MatrixBase):  # a column vector gives shape (rows,)
+        shape = (expr.rows,) if expr.cols == 1 else tuple(expr.shape)
+    return syms, entries, where, shape
+
+
+@functools.lru_cache(maxsize=1)
+def derived_forms() -> NumericForms:
+    """The forms of a fresh :func:`lyapforce.symbolic.derive`, lambdified on first call each.
+
+    Returns
+    -------
+    NumericForms
+        Cached; ``source == "derived"``.
+    """
+    forms: dict[str, NumericForm] = {}
+    for key, name, expr, kind in form_table(derive()):
+        syms, entries, where, shape = _layout(name, expr)
+        build = functools.partial(sp.lambdify, syms, entries, modules="numpy", cse=True)
+        forms[key] = NumericForm(name, kind, where, shape, build)
+    return NumericForms(forms, source="derived")
+
+
+class _ArgPrinter(NumPyPrinter):
+    """numpy printer that writes the form's arguments as ``a0, a1, ...`` (valid identifiers)."""
+
+    def __init__(self, names: dict[sp.Symbol, str]) -> None:
+        super().__init__({"fully_qualified_modules": True, "inline": True, "allow_unknown_functions": False})
+        self._names = names
+
+    def _print_Symbol(self, expr: sp.Symbol) -> str:
+        name = self._names.get(expr)
+        return name if name is not None else super()._print_Symbol(expr)
+
+
+def _function_source(fname: str, syms: list[sp.Symbol], entries: list[Any]) -> str:
+    """``def fname(a0, ...): ...; return [entries]`` with common subexpressions eliminated."""
+    names = {s_: f"a{i}" for i, s_ in enumerate(syms)}
+    # the same call as sympy.lambdify(..., cse=True), so that the printed order of terms (and
+    # hence the floating-point result, to the last bit) is that of the lambdified function
+    cses, reduced = sp.cse(entries, list=False)
+    printer = _ArgPrinter(names)
+    lines = [f"def {fname}({', '.join(names.values())}):"]
+    for s_, e in cses:
+        lines.append(f"    {printer.doprint(s_)} = {printer.doprint(e)}")
+    lines.append(f"    return [{', '.join(printer.doprint(e) for e in reduced)}]")
+    return "\n".join(lines) + "\n"
+
+
+def report_of(d: Derivation) -> dict[str, Any]:
+    """The report of ``lyapforce derive``, as plain data.
+
+    Parameters
+    ----------
+    d : Derivation
+        The derivation.
+
+    Returns
+    -------
+    dict
+        ``"document"``: :meth:`~lyapforce.symbolic.Derivation.to_document` without
+        ``"seconds"`` (a wall time, not a result); ``"latex"``: ``"conditions"`` (eq -> the
+        derived condition), ``"rho_lower"`` and ``"rho_upper"`` (eq -> bound),
+        ``"blocks"`` (name -> matrix), ``"sdot_coefficient"`` and ``"equations"`` (eq ->
+        ``[printed, derived]``), all LaTeX.
+    """
+    doc = d.to_document()
+    doc.pop("seconds")
+    latex = {
+        "conditions": {eq: sp.latex(cc.derived) for eq, cc in d.condition_checks.items()},
+        "rho_lower": {eq: sp.latex(v) for eq, v in d.rho_window.lower.items()},
+        "rho_upper": {eq: sp.latex(v) for eq, v in d.rho_window.upper.items()},
+        "blocks": {name: sp.latex(m) for name, m in d.blocks.items()},
+        "sdot_coefficient": sp.latex(d.sdot_coefficient),
+        "equations": {c.eq: [c.printed_latex, c.derived_latex] for c in d.equations},
+    }
+    return {"document": doc, "latex": latex}
+
+
+def module_source(d: Derivation | None = None, *, package: Path | None = None) -> str:
+    """The full text of ``lyapforce/_derived.py`` for the derivation ``d``.
+
+    Parameters
+    ----------
+    d : Derivation, optional
+        Defaults to :func:`lyapforce.symbolic.derive` (run in this process).
+    package : Path, optional
+        The package folder whose source is hashed; defaults to the installed one.
+
+    Returns
+    -------
+    str
+        Header line (the body's SHA-256) and body; deterministic for a given derivation.
+    """
+    d = derive() if d is None else d
+    parts = [
+        "# ruff: noqa",
+        '"""The derivation\'s results, generated by ``python -m lyapforce._codegen``: do not edit.',
+        "",
+        "Loaded by :mod:`lyapforce._forms` only when the hash in the first line matches this text",
+        "and ``SOURCE_HASH`` matches the derivation's source on disk.",
+        '"""',
+        "",
+        "import numpy",
+        "",
+        f"SOURCE_HASH = {_forms.source_hash(package)!r}",
+        f"SYMPY_VERSION = {sp.__version__!r}",
+        "",
+    ]
+    table = []
+    for i, (key, name, expr, kind) in enumerate(form_table(d)):
+        syms, entries, where, shape = _layout(name, expr)
+        fname = f"_f{i}"
+        parts += ["", f"# {key}", _function_source(fname, syms, entries)]
+        table.append(f"    {key!r}: ({name!r}, {kind!r}, {where!r}, {shape!r}, {fname}),")
+    parts += ["", "FORMS = {", *table, "}", ""]
+    parts += ["REPORT = " + pprint.pformat(report_of(d), width=120, sort_dicts=False), ""]
+    body = "\n".join(parts)
+    return _forms.header_line(body) + body
+
+
+def write_module(path: Path | None = None) -> Path:
+    """Write :func:`module_source` atomically (a temporary file, then ``os.replace``).
+
+    Parameters
+    ----------
+    path : Path, optional
+        Defaults to the package's ``_derived.py``.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    target = Path(_forms.__file__).resolve().parent / _forms.SHIPPED_MODULE if path is None else path
+    text = module_source()
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=".derived-", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+        os.chmod(tmp, 0o644)  # mkstemp makes it private; a package file is world-readable
+        os.replace(tmp, target)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return target
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m lyapforce._codegen``: regenerate the shipped module and say where.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Unused (no options).
+    """
+    path = write_module()
+    print(f"wrote {path}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
