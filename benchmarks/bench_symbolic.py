@@ -7,7 +7,8 @@ Rows:
   best of 3, target < 2 s. The note splits it: ``import lyapforce`` (the package's eager
   imports), importing the symbolic module (sympy), and the derivation itself with its CPU
   time (the machine is shared: CPU time is the less load-dependent figure).
-* ``numeric_forms()`` build (lambdify of conditions, window and blocks) after ``derive()``.
+* ``numeric_forms()`` load after ``derive()``: the shipped results (lyapforce/_derived.py,
+  checked against the derivation's source) or, when they are stale, the lambdified forms.
 * conditions (41)-(43) on 100 000 gain points: the lambdified numpy forms against sympy's
   ``.subs``/``evalf`` on the derived relations, point by point (the peer: what one would do
   without lambdify); the peer runs on 300 points and is scaled per point; ratio = peer / ours.
@@ -74,7 +75,8 @@ def rows() -> list[Row]:
     d = derive()
     t0 = time.perf_counter()
     nf = numeric_forms()
-    out.append(Row("numeric_forms() build (lambdify)", time.perf_counter() - t0, "s", note="after derive()"))
+    out.append(Row("numeric_forms() load", time.perf_counter() - t0, "s",
+                   note=f"after derive(); source: {nf.source} (lyapforce/_derived.py unless stale)"))
 
     rng = np.random.default_rng(0)
     n = 100_000

@@ -49,7 +49,8 @@ from .spec import (  # noqa: E402
 _LAZY: dict[str, tuple[str, ...]] = {
     "errors": ('CertificateError', 'InfeasibleError', 'LyapforceError', 'RobotModelError', 'SimulationError', 'SingularWorkspaceError', 'SolverError', 'SolverInaccurateWarning', 'SpecError',),
     "spec": ('DesignSpec', 'Environment', 'GainLimits', 'Gains', 'PlantBounds', 'Problem', 'Range', 'RobotSpec', 'SimulationSpec', 'Task', 'Workspace', 'default_problem', 'load_problem', 'problem_from_dict',),
-    "symbolic": ('derive', 'numeric_forms', 'Derivation', 'EquationCheck',),
+    "symbolic": ('derive', 'Derivation', 'EquationCheck',),
+    "_forms": ('numeric_forms',),  # the shipped derivation results: no sympy import
     "closedloop": ('StiffnessRange', 'InertiaRange', 'stiffness_range', 'inertia_range', 'assumed_lambda_min', 'closed_loop_matrix', 'lyapunov_matrix', 'rho_window', 'equilibrium',),
     "conditions": ('CheckResult', 'check', 'check_many', 'linearized_decay_rate', 'verify_certificate',),
     "synthesis": ('RepairResult', 'TuneResult', 'repair', 'tune',),
@@ -160,7 +161,7 @@ __all__ = [
     "JobResult",
     "run_job",
     "write_reports",
-    # symbolic (imported lazily: sympy is not loaded by 'import lyapforce')
+    # symbolic (imported lazily: sympy is not loaded by 'import lyapforce', nor by numeric_forms)
     "derive",
     "numeric_forms",
     "Derivation",
