@@ -7,13 +7,15 @@ verdict; 2 for bad input (a message on stderr, no traceback).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import typer
 
-from ..closedloop import LAMBDA_MIN_ASSUMED_NOTE
-from ..conditions import CheckResult, check
 from ..spec import Gains, PlantBounds, to_dict
 from ._common import emit_json, fail, guarded
+
+if TYPE_CHECKING:  # the conditions are imported when the command runs, not for --help
+    from ..conditions import CheckResult
 
 __all__ = ["register", "check_command", "render_check", "check_json"]
 
@@ -124,6 +126,8 @@ def check_command(
     if (k_min is None) != (k_max is None):
         fail("give both --k-min and --k-max (the stiffness range, N/m); for a single stiffness give the same value twice.")
     stiffness = None if k_min is None else (k_min, k_max)
+    from ..conditions import check
+
     res = check(gains, bounds, rho=rho, stiffness=stiffness)
     # Issue 7: beside the certificate, the eigenvalue verdict of the linearised loop (27) over
     # the inertia bounds and the stiffness range; it needs the range, so only when one is given.
@@ -180,6 +184,8 @@ def render_linearized(lin) -> str:  # noqa: ANN001 - LinearizedVerdict or None
         "for anisotropic B)"
     )
     if lin.lambda_min_assumed:
+        from ..closedloop import LAMBDA_MIN_ASSUMED_NOTE
+
         text += f"\n  {LAMBDA_MIN_ASSUMED_NOTE} (give --lambda-min for the true inertia range)."
     return text
 

@@ -9,15 +9,23 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 
 from ..spec import Gains, PlantBounds, load_problem, to_dict
-from ..synthesis import REPAIR_DISTANCE, RepairResult, repair
-from ..workflow import problem_bounds
 from ._common import emit_json, fail, guarded
 
+if TYPE_CHECKING:  # synthesis is imported when the command runs, not for --help
+    from ..synthesis import RepairResult
+
 __all__ = ["register", "render_repair", "repair_command"]
+
+
+def _repair_distance() -> str:
+    from ..synthesis import REPAIR_DISTANCE
+
+    return REPAIR_DISTANCE
 
 
 def _g(v: float) -> str:
@@ -54,7 +62,7 @@ def render_repair(res: RepairResult) -> str:
     lines += [
         "",
         f"distance ({res.norm} of relative changes): {res.distance:.6g}",
-        f"distance: {REPAIR_DISTANCE}",
+        f"distance: {_repair_distance()}",
         f"certified at ρ = {_g(res.rho)} 1/s for λ_M, Φ x {_g(res.robustness_required)}",
         f"new margins: μ = {_g(m.dissipation)} (mixed units), μ_s = {_g(m.dissipation_scaled)} N·s/m, "
         f"γ* = {_g(m.robustness)}",
@@ -102,6 +110,8 @@ def repair_command(
         if flags:
             fail("give either PROBLEM.toml or --lambda-max/--phi, not both.")
         problem = load_problem(problem_file)
+        from ..workflow import problem_bounds
+
         bounds = problem_bounds(problem, show_progress=False if quiet else None).plant
         limits = problem.limits
         stiffness = (problem.environment.stiffness_min, problem.environment.stiffness_max)
@@ -115,11 +125,13 @@ def repair_command(
         fail("give both --k-min and --k-max (the stiffness range, N/m); for a single stiffness give the same value twice.")
     if k_min is not None and k_max is not None:
         stiffness = (k_min, k_max)
+    from ..synthesis import repair
+
     res = repair(gains, bounds, limits, robustness=1.0 if robustness is None else robustness,
                  stiffness=stiffness, norm=norm)
     if as_json:
         doc = to_dict(res)
-        doc["distance_definition"] = REPAIR_DISTANCE
+        doc["distance_definition"] = _repair_distance()
         emit_json(doc)
     else:
         typer.echo(render_repair(res))

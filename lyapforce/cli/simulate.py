@@ -9,13 +9,15 @@ given), which override gains tuned for the problem; all three through the one wo
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from ..spec import Gains, Problem
-from ..workflow import GAIN_NAMES, Design, design
 from ._common import emit_json, guarded, load_problem_arg, output_path
+
+if TYPE_CHECKING:  # the workflow (synthesis, bounds) is imported when a command runs, not for --help
+    from ..workflow import Design
 
 __all__ = ["register", "resolve_gains", "GAIN_FLAG_HELP"]
 
@@ -47,6 +49,8 @@ def resolve_gains(problem: Problem, flags: dict[str, float | None], *, show_prog
     Design
     """
     given = {k: float(v) for k, v in flags.items() if v is not None}
+    from ..workflow import GAIN_NAMES, design
+
     gains = Gains(**given) if len(given) == len(GAIN_NAMES) else (given or None)
     return design(problem, gains, show_progress=show_progress)
 

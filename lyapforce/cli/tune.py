@@ -11,13 +11,16 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 
 from ..spec import to_dict
 from ..status import BoundsKind, SamplePeriodStatus
-from ..workflow import Design, design
 from ._common import emit_json, guarded, load_problem_arg
+
+if TYPE_CHECKING:  # the workflow (synthesis, bounds) is imported when a command runs, not for --help
+    from ..workflow import Design
 
 __all__ = ["register", "render_tune", "tune_command", "tune_json", "write_tune_report"]
 
@@ -128,6 +131,8 @@ def tune_command(
         problem = replace(problem, gains=None)
         if not quiet:
             typer.echo("note: the problem's [gains] are not used by tune; it designs new ones.", err=True)
+    from ..workflow import design
+
     run = design(problem, show_progress=False if quiet else None, solver=solver, sample_period=not continuous)
     if as_json:
         emit_json(tune_json(run))
