@@ -30,9 +30,76 @@ from sympy.printing.numpy import NumPyPrinter
 
 from . import _forms
 from ._forms import NumericForm, NumericForms
-from .symbolic import Derivation, DerivationError, _argument_table, derive
+from .symbolic import SYMBOLS, Derivation, DerivationError, _argument_table, derive
 
-__all__ = ["form_table", "derived_forms", "report_of", "module_source", "write_module", "main"]
+__all__ = [
+    "AFFINE_GAINS", "affine_parts", "form_table", "derived_forms", "report_of", "module_source", "write_module",
+    "main",
+]
+
+#: The gains in which the blocks are affine, in the order of the parts ``c_0, c_kp, c_kd,
+#: c_kf, c_ki`` of :func:`affine_parts`.
+AFFINE_GAINS: tuple[str, ...] = ("kp", "kd", "kf", "ki")
+
+#: Forms lambdified without common-subexpression elimination (as the synthesis always did
+#: for them), by key prefix.
+_NO_CSE_PREFIXES: tuple[str, ...] = ("affine ",)
+
+
+def _zero(expr: Any) -> bool:
+    """Exact zero test for a rational expression (numerator of the combined fraction)."""
+    return sp.expand(sp.together(expr).as_numer_denom()[0]) == 0
+
+
+def affine_parts(d: Derivation) -> dict[str, sp.Matrix]:
+    """Each 2x2 block of the derivation split into its affine parts in the gains.
+
+    ``M = c_0 + c_kp k_P + c_kd k_D + c_kf k_F + c_ki k_I`` with every ``c`` a function of
+    ρ, λ_M, Φ, β only: the data of the synthesis' linear matrix inequalities. Besides the
+    blocks ``"Q38"``, ``"P40_xe"``, ``"P40_s"``, ``"Q38_scaled"`` is (38) in the coordinates
+    (ẋ, ρe), ``D⁻¹ Q38 D⁻¹`` with ``D = diag(1, ρ)`` (its λ_min is the scaled dissipation
+    margin).
+
+    Parameters
+    ----------
+    d : Derivation
+        The derivation.
+
+    Returns
+    -------
+    dict of str to sympy Matrix
+        Block name -> the five 2x2 parts stacked into a 10x2 matrix.
+
+    Raises
+    ------
+    DerivationError
+        If a block is not a symmetric 2x2 matrix or not affine in the gains (it could not
+        enter a semidefinite program).
+    """
+    gains = [SYMBOLS[n] for n in AFFINE_GAINS]
+    rho = SYMBOLS["rho"]
+    blocks: dict[str, Any] = {name: sp.Matrix(M) for name, M in d.blocks.items()}
+    Dinv = sp.diag(1, 1 / rho)
+    blocks["Q38_scaled"] = (Dinv * blocks["Q38"] * Dinv).applyfunc(sp.expand)
+    out: dict[str, sp.Matrix] = {}
+    zero = dict.fromkeys(gains, 0)
+    for name, M in blocks.items():
+        if M.shape != (2, 2) or not all(_zero(M[i, j] - M[j, i]) for i in range(2) for j in range(2)):
+            raise DerivationError(f"block {name} of the derivation is not a symmetric 2x2 matrix.")
+        parts = []
+        for part in range(len(gains) + 1):
+            C = sp.zeros(2, 2)
+            for i in range(2):
+                for j in range(2):
+                    e = sp.expand(M[i, j])
+                    for g1 in gains:
+                        for g2 in gains:
+                            if not _zero(sp.diff(e, g1, g2)):
+                                raise DerivationError(f"block {name}[{i},{j}] is not affine in the gains.")
+                    C[i, j] = e.subs(zero) if part == 0 else sp.diff(e, gains[part - 1])
+            parts.append(C)
+        out[name] = sp.Matrix.vstack(*parts)
+    return out
 
 
 def form_table(d: Derivation) -> list[tuple[str, str, Any, str]]:
@@ -69,6 +136,8 @@ def form_table(d: Derivation) -> list[tuple[str, str, Any, str]]:
     out.append(("x_inf", "x_inf, eq. (12)", o["x_inf"], "matrix"))
     out.append(("s_n", "s_n, eq. (22)", o["s_n"], "value"))
     out.append(("omega_inf", "omega_inf, the force integral at the equilibrium (12)", o["omega_inf"], "value"))
+    for name, stacked in affine_parts(d).items():
+        out.append((f"affine {name}", f"affine parts of {name} in (k_P, k_D, k_F, k_I)", stacked, "matrix"))
     return out
 
 
@@ -100,7 +169,7 @@ def derived_forms() -> NumericForms:
     forms: dict[str, NumericForm] = {}
     for key, name, expr, kind in form_table(derive()):
         syms, entries, where, shape = _layout(name, expr)
-        build = functools.partial(sp.lambdify, syms, entries, modules="numpy", cse=True)
+        build = functools.partial(sp.lambdify, syms, entries, modules="numpy", cse=_cse(key))
         forms[key] = NumericForm(name, kind, where, shape, build)
     return NumericForms(forms, source="derived")
 
@@ -117,12 +186,16 @@ class _ArgPrinter(NumPyPrinter):
         return name if name is not None else super()._print_Symbol(expr)
 
 
-def _function_source(fname: str, syms: list[sp.Symbol], entries: list[Any]) -> str:
-    """``def fname(a0, ...): ...; return [entries]`` with common subexpressions eliminated."""
+def _cse(key: str) -> bool:
+    return not key.startswith(_NO_CSE_PREFIXES)
+
+
+def _function_source(fname: str, syms: list[sp.Symbol], entries: list[Any], *, cse: bool = True) -> str:
+    """``def fname(a0, ...): ...; return [entries]``, common subexpressions eliminated if ``cse``."""
     names = {s_: f"a{i}" for i, s_ in enumerate(syms)}
     # the same call as sympy.lambdify(..., cse=True), so that the printed order of terms (and
     # hence the floating-point result, to the last bit) is that of the lambdified function
-    cses, reduced = sp.cse(entries, list=False)
+    cses, reduced = sp.cse(entries, list=False) if cse else ([], entries)
     printer = _ArgPrinter(names)
     lines = [f"def {fname}({', '.join(names.values())}):"]
     for s_, e in cses:
@@ -195,7 +268,7 @@ def module_source(d: Derivation | None = None, *, package: Path | None = None) -
     for i, (key, name, expr, kind) in enumerate(form_table(d)):
         syms, entries, where, shape = _layout(name, expr)
         fname = f"_f{i}"
-        parts += ["", f"# {key}", _function_source(fname, syms, entries)]
+        parts += ["", f"# {key}", _function_source(fname, syms, entries, cse=_cse(key))]
         table.append(f"    {key!r}: ({name!r}, {kind!r}, {where!r}, {shape!r}, {fname}),")
     parts += ["", "FORMS = {", *table, "}", ""]
     parts += ["REPORT = " + pprint.pformat(report_of(d), width=120, sort_dicts=False), ""]

@@ -204,6 +204,9 @@ class NumericForms(Mapping[str, NumericForm]):
     * ``"x_inf"``: the equilibrium (12), in ``n``, ``x0``, ``x_d``, ``f_dn``, ``k``.
     * ``"s_n"``: the integral coordinate of (22) from the force integral ``w`` (19), (22).
     * ``"omega_inf"``: ω∞, the force integral ``w = n ω`` at the equilibrium (12), N·s.
+    * ``"affine Q38"``, ``"affine P40_xe"``, ``"affine P40_s"``, ``"affine Q38_scaled"``:
+      the blocks split as ``c_0 + c_kp k_P + c_kd k_D + c_kf k_F + c_ki k_I``, the five 2×2
+      parts stacked (10×2), in ρ, λ_M, Φ, β only (see :func:`lyapforce._codegen.affine_parts`).
 
     Attributes
     ----------

@@ -6,8 +6,9 @@ matrix Q38 of (38), the (ẋ, e) block of (40) at ``β = γλ_M`` and the s-bloc
 outside the SDP (bisection, grid and golden section), one small SDP per step.
 
 The LMIs are **not typed in**: each entry of ``lyapforce.symbolic.derive().blocks`` is split
-with sympy into ``c₀ + Σ_g c_g · g`` (g the gains; a non-affine entry is refused), and the
-coefficients, lambdified in ρ, λ_M, Φ, β, are evaluated per SDP.
+with sympy into ``c₀ + Σ_g c_g · g`` (g the gains; a non-affine entry is refused; see
+:func:`lyapforce._codegen.affine_parts`), and the coefficients, lambdified in ρ, λ_M, Φ, β
+(shipped with the derivation's other results), are evaluated per SDP.
 
 No state is kept between solves: each SDP is a value (:class:`_SDP`: the design data, the
 LMI coefficients at one ρ, the rate or the repair target) and its solution depends on it
@@ -130,56 +131,30 @@ class _AffineBlock:
     coefficients: Callable[..., np.ndarray]  # kwargs -> (5, 2, 2): c0, c_kp, c_kd, c_kf, c_ki
 
 
-def _is_zero(expr: Any) -> bool:
-    """Exact zero test for a rational expression (numerator of the combined fraction)."""
-    import sympy as sp
-
-    return sp.expand(sp.together(expr).as_numer_denom()[0]) == 0
-
-
 @lru_cache(maxsize=1)
 def _affine_blocks() -> dict[str, _AffineBlock]:
-    """Split every block of the derivation into its affine parts in the gains (sympy)."""
-    import sympy as sp
+    """Every block of the derivation split into its affine parts in the gains.
 
-    from .symbolic import SYMBOLS, derive
+    The split is made with sympy by :func:`lyapforce._codegen.affine_parts` (a non-affine
+    entry is refused there) and reaches this module as the forms ``"affine <block>"`` of the
+    derivation's results (:func:`lyapforce.closedloop.forms`), so a fresh process does not
+    re-run the derivation to tune.
+    """
+    from .closedloop import forms
 
-    d = derive()
-    gains = [SYMBOLS[n] for n in GAIN_NAMES]
-    rho = SYMBOLS["rho"]
-    blocks: dict[str, Any] = {name: sp.Matrix(M) for name, M in d.blocks.items()}
-    Dinv = sp.diag(1, 1 / rho)
-    # (38) in the coordinates (ẋ, ρe): the scaled dissipation margin is its λ_min.
-    blocks["Q38_scaled"] = (Dinv * blocks["Q38"] * Dinv).applyfunc(sp.expand)
-    data_names = [n for n in SYMBOLS if n not in GAIN_NAMES]
-    data = [SYMBOLS[n] for n in data_names]
     out: dict[str, _AffineBlock] = {}
-    for name, M in blocks.items():
-        if M.shape != (2, 2) or not all(_is_zero(M[i, j] - M[j, i]) for i in range(2) for j in range(2)):
-            raise SolverError(f"block {name} of the derivation is not a symmetric 2x2 matrix.")
-        parts = []
-        zero = {g: 0 for g in gains}
-        for part in range(len(gains) + 1):
-            C = sp.zeros(2, 2)
-            for i in range(2):
-                for j in range(2):
-                    e = sp.expand(M[i, j])
-                    for g1 in gains:
-                        for g2 in gains:
-                            if not _is_zero(sp.diff(e, g1, g2)):
-                                raise SolverError(
-                                    f"block {name}[{i},{j}] is not affine in the gains; "
-                                    "it cannot enter an SDP."
-                                )
-                    C[i, j] = e.subs(zero) if part == 0 else sp.diff(e, gains[part - 1])
-            parts.append(C)
-        fn = sp.lambdify(data, parts, modules="numpy")
+    for key, form in forms().items():
+        if not key.startswith("affine "):
+            continue
 
-        def coefficients(_fn: Any = fn, **kw: Any) -> np.ndarray:
-            vals = _fn(*(kw.get(n, 0.0) for n in data_names))
-            return np.array([np.asarray(p, dtype=float) for p in vals], dtype=float)
+        def coefficients(_form: Any = form, **kw: Any) -> np.ndarray:
+            c = np.asarray(_form(**{a: kw.get(a, 0.0) for a in _form.args}), dtype=float)
+            return c.reshape(*c.shape[:-2], 5, 2, 2)
 
+        name = key.removeprefix("affine ")
         out[name] = _AffineBlock(name=name, coefficients=coefficients)
+    if not out:
+        raise SolverError("the derivation's results hold no affine blocks; regenerate them.")
     return out
 
 
