@@ -802,29 +802,32 @@ def _bounds_summary(problem: Problem, bounds: ProblemBounds) -> BoundsSummary:
 
 
 def _derivation_stage() -> DerivationSummary:
-    """Stage 2: the derived conditions (41)-(43), the ρ window and the errata table."""
-    import sympy
+    """Stage 2: the derived conditions (41)-(43), the ρ window and the errata table.
 
-    from .symbolic import derive
+    From the derivation's results (:func:`lyapforce._forms.derivation_report`: shipped with
+    the package, or derived in this process when they do not match the derivation's source).
+    """
+    from ._forms import derivation_report
 
-    d = derive()
-    conditions = tuple((eq, sympy.latex(rel)) for eq, rel in sorted(d.conditions.items()))
+    report = derivation_report()
+    doc, tex = report["document"], report["latex"]
+    conditions = tuple(sorted(tex["conditions"].items()))
     window = []
     for side in ("lower", "upper"):
-        for eq, expr in sorted(getattr(d.rho_window, side).items()):
-            window.append((side, str(eq), sympy.latex(expr)))
+        for eq, latex in sorted(tex[f"rho_{side}"].items()):
+            window.append((side, str(eq), latex))
     rows = tuple(
         EquationRow(
-            eq=str(e.eq),
-            agrees=bool(e.agrees),
-            printed=str(e.printed),
-            derived=str(e.derived),
-            note=str(e.note),
-            assumption=str(e.assumption),
-            printed_latex=str(e.printed_latex),
-            derived_latex=str(e.derived_latex),
+            eq=str(e["eq"]),
+            agrees=bool(e["agrees"]),
+            printed=str(e["printed"]),
+            derived=str(e["derived"]),
+            note=str(e["note"]),
+            assumption=str(e["assumption"]),
+            printed_latex=str(tex["equations"][e["eq"]][0]),
+            derived_latex=str(tex["equations"][e["eq"]][1]),
         )
-        for e in d.equations
+        for e in doc["equations"]
     )
     return DerivationSummary(conditions=conditions, rho_window=tuple(window), equations=rows)
 

@@ -179,3 +179,23 @@ def test_help_check_and_derive_load_no_heavy_dependency():
     for name, got in out.items():
         assert got["code"] == 0, (name, proc.stderr[-2000:])
         assert got["loaded"] == [], f"{name} imported {got['loaded']}"
+
+
+def test_report_stage_of_the_job_is_the_derivations():
+    """The main job's derivation stage (from the shipped report) equals one built from derive()."""
+    import sympy
+
+    from lyapforce.job import _derivation_stage
+
+    d = derive()
+    got = _derivation_stage()
+    assert got.conditions == tuple((eq, sympy.latex(rel)) for eq, rel in sorted(d.conditions.items()))
+    assert got.rho_window == tuple(
+        (side, str(eq), sympy.latex(expr))
+        for side in ("lower", "upper") for eq, expr in sorted(getattr(d.rho_window, side).items())
+    )
+    assert [(r.eq, r.agrees, r.printed, r.derived, r.note, r.assumption, r.printed_latex, r.derived_latex)
+            for r in got.equations] == [
+        (c.eq, c.agrees, c.printed, c.derived, c.note, c.assumption, c.printed_latex, c.derived_latex)
+        for c in d.equations
+    ]
