@@ -6,8 +6,9 @@ generates from a fresh :func:`lyapforce.symbolic.derive`. The generated module h
 
 * ``SOURCE_HASH``: :func:`lyapforce._forms.source_hash` of the source it was generated from;
 * ``FORMS``: ``key -> (name, kind, where, shape, function)``, each function the numpy source
-  of one lambdified form (common subexpressions eliminated, as ``sympy.lambdify(...,
-  cse=True)`` does), printed by sympy's ``NumPyPrinter``;
+  of one lambdified form, printed by sympy's ``NumPyPrinter`` exactly as ``sympy.lambdify``
+  prints it (common subexpressions eliminated as with ``cse=True``, except for the affine
+  parts of :func:`affine_parts`, which the synthesis always lambdified without);
 * ``REPORT``: :func:`report_of` of the derivation (the document of ``derive --json`` and the
   LaTeX strings of ``derive --latex``), every verdict as the derivation computed it.
 
