@@ -8,14 +8,16 @@ stderr, no traceback).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import typer
 
-from ..closedloop import LAMBDA_MIN_ASSUMED_NOTE
-from ..conditions import CheckResult, check
 from ..spec import Gains, PlantBounds, positive_number, to_dict
 from ..status import LINEAR_SEARCH_ANY_SPD, BoundsKind, theorem_scope
 from ._common import emit_json, fail, guarded
+
+if TYPE_CHECKING:  # the conditions are imported when the command runs, not for --help
+    from ..conditions import CheckResult
 
 __all__ = ["register", "check_command", "render_check", "check_json", "render_headline",
            "repair_command_line", "EXIT_CERTIFIED", "EXIT_NOT_CERTIFIED"]
@@ -196,6 +198,8 @@ def check_command(
     if (k_min is None) != (k_max is None):
         fail("give both --k-min and --k-max (the stiffness range, N/m); for a single stiffness give the same value twice.")
     stiffness = None if k_min is None else (k_min, k_max)
+    from ..conditions import check
+
     rho = None if rho is None else positive_number("--rho", rho, unit="1/s")
     res = check(gains, bounds, rho=rho, stiffness=stiffness)
     # Issue 7: beside the certificate, the eigenvalue verdict of the linearised loop (27) over
@@ -261,6 +265,8 @@ def render_linearized(lin) -> str:  # noqa: ANN001 - LinearizedVerdict or None
         "for anisotropic B)"
     )
     if lin.lambda_min_assumed:
+        from ..closedloop import LAMBDA_MIN_ASSUMED_NOTE
+
         text += f"\n  {LAMBDA_MIN_ASSUMED_NOTE} (give --lambda-min for the true inertia range)."
     return text
 
