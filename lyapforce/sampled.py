@@ -701,3 +701,262 @@ def tune_sampled(
         suggestion="Lower simulation.sample_period (a faster controller), lower limits.kf.min, "
         "or raise limits.kd.max.",
     )
+
+
+# --------------------------------------------------------------------------- sensor in the loop
+# Added for the envelope (lyapforce.envelope): the force sensor's low-pass filter and transport
+# delay of ``[sensor]`` in the sampled-data loop. The plant and its exact ZOH discretisation are
+# those above (:func:`plant_matrices`, :func:`discretize`).
+
+
+def sensor_chain(sensor: Any, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    r"""The digital force sensor as a discrete state space ``m_j = C s_j + D r_j``.
+
+    The raw sample ``r_j`` is delayed by ``d = sensor.delay_samples`` samples, then filtered.
+    The filter is the exact ZOH equivalent ``(Φ_f, Γ_f)`` of ``ω_c/(s + ω_c)`` (order 1) or
+    ``ω_c²/(s² + 2ζω_c s + ω_c²)`` (order 2), ``ω_c = 2π f_c``, updated with the current
+    sample and read after the update, ``x_j = Φ_f x_{j-1} + Γ_f u_j``, ``m_j = C_f x_j``
+    (order 1: ``m_j = m_{j-1} + a (u_j - m_{j-1})``, ``a = 1 - e^{-ω_c T}``, as in
+    :class:`lyapforce.simulate.SensorModel`).
+
+    Parameters
+    ----------
+    sensor : SensorSpec or None
+        Filter and delay (None: an ideal sensor, ``m_j = r_j``).
+    T : float
+        Sample period, s.
+
+    Returns
+    -------
+    A, B, C, D : ndarray
+        ``s_{j+1} = A s_j + B r_j``, ``m_j = C s_j + D r_j``; the state is the delay line
+        ``(r_{j-1}, …, r_{j-d})`` followed by the filter state ``x_{j-1}`` (0, 1 or 2 entries).
+    """
+    t = _period(T)
+    d = 0 if sensor is None else int(sensor.delay_samples)
+    fc = None if sensor is None else sensor.cutoff_hz
+    if fc is None:
+        Af = np.zeros((0, 0))
+        Bf = np.zeros((0, 1))
+        Cf = np.zeros((1, 0))
+    else:
+        w = 2.0 * np.pi * float(fc)
+        if sensor.filter_order == 1:
+            Af, Bf, Cf = np.array([[-w]]), np.array([[w]]), np.array([[1.0]])
+        else:
+            z = float(sensor.damping)
+            Af = np.array([[0.0, 1.0], [-w * w, -2.0 * z * w]])
+            Bf, Cf = np.array([[0.0], [w * w]]), np.array([[1.0, 0.0]])
+    nf = Af.shape[0]
+    if nf:
+        Pf, Gf = discretize(Af, Bf, t)
+    ns = d + nf
+    A = np.zeros((ns, ns))
+    B = np.zeros((ns, 1))
+    # Delayed sample u_j = Cu s_j + Du r_j: the oldest entry of the line (or r_j when d = 0).
+    Cu = np.zeros((1, ns))
+    Du = np.zeros((1, 1))
+    if d:
+        A[1:d, : d - 1] = np.eye(d - 1)  # shift the line
+        B[0, 0] = 1.0
+        Cu[0, d - 1] = 1.0
+    else:
+        Du[0, 0] = 1.0
+    if not nf:
+        return A, B, Cu, Du
+    # x_j = Φ_f x_{j-1} + Γ_f u_j;  m_j = C_f x_j.
+    A[d:, d:] = Pf
+    A[d:, :] += Gf @ Cu
+    B[d:] += Gf @ Du
+    C = Cf @ A[d:, :]
+    D = Cf @ B[d:]
+    return A, B, C, D
+
+
+def sensor_closed_loop(
+    gains: Gains,
+    B: Any,
+    stiffness: float,
+    T: float,
+    *,
+    sensor: Any = None,
+    normal: Any = (0.0, 0.0, 1.0),
+) -> np.ndarray:
+    r"""The sampled-data loop of (16) with the force sensor's filter and delay in it.
+
+    State ``(ẋ, e, I, s)``: the plant ``p = (ẋ, e)`` of :func:`plant_matrices` discretised
+    exactly (:func:`discretize`), the force integral ``I = ∫ n^T(f_d - f_m)`` in N s, and the
+    sensor state ``s`` of :func:`sensor_chain`. With ``r_j = k n^T e_j`` (the normal force
+    error, exact for the spring) and ``m_j = C s_j + D r_j`` its measurement,
+
+    .. math::
+
+        w_j = -k_D \dot x_j + k_P e_j + k_F n\, m_j + k_I n I_j,\quad
+        p_{j+1} = Φ p_j + Γ w_j,\quad I_{j+1} = I_j + T m_j .
+
+    With an ideal sensor this is :func:`discrete_closed_loop` (no delay) in the coordinates
+    ``I = k σ`` (same eigenvalues). The delay here is on the force signal (a streamed
+    sensor); :func:`discrete_closed_loop`'s ``delay`` is on the whole command.
+
+    Parameters
+    ----------
+    gains : Gains
+        Controller gains.
+    B : float or (3, 3) array
+        Inertia at the equilibrium, kg.
+    stiffness : float
+        k, N/m.
+    T : float
+        Sample period, s.
+    sensor : SensorSpec, optional
+        Filter and delay (None: ideal).
+    normal : (3,) array
+        Unit normal n.
+
+    Returns
+    -------
+    ndarray
+        Square, of size ``7 + d + filter order``.
+    """
+    t = _period(T)
+    n = _normal(normal, 1.0)
+    k = float(stiffness)
+    A, Bp = plant_matrices(B, k, n)
+    Phi, Gam = discretize(A, Bp, t)
+    As, Bs, Cs, Ds = sensor_chain(sensor, t)
+    ns = As.shape[0]
+    R = np.zeros((1, 6))
+    R[0, 3:] = k * n  # r_j = k nᵀ e_j
+    Kp = np.zeros((3, 6))
+    Kp[:, :3] = -gains.kd * np.eye(3)
+    Kp[:, 3:] = gains.kp * np.eye(3)
+    nc = n.reshape(3, 1)
+    # w_j = Wp p + Wi I + Ws s
+    Wp = Kp + gains.kf * nc @ (Ds @ R)
+    Wi = gains.ki * nc
+    Ws = gains.kf * nc @ Cs
+    N = 7 + ns
+    Acl = np.zeros((N, N))
+    Acl[:6, :6] = Phi + Gam @ Wp
+    Acl[:6, 6:7] = Gam @ Wi
+    Acl[:6, 7:] = Gam @ Ws
+    Acl[6, :6] = t * (Ds @ R)[0]
+    Acl[6, 6] = 1.0
+    Acl[6, 7:] = t * Cs[0]
+    Acl[7:, :6] = Bs @ R
+    Acl[7:, 7:] = As
+    return Acl
+
+
+def sensor_verdict(
+    gains: Gains,
+    bounds: PlantBounds,
+    stiffness: StiffnessLike,
+    T: float,
+    *,
+    sensor: Any = None,
+    n_grid: int = 3,
+    normal: Any = None,
+) -> SampledVerdict:
+    """:func:`sampled_verdict` for :func:`sensor_closed_loop` (isotropic samples).
+
+    Parameters
+    ----------
+    gains : Gains
+        Controller gains.
+    bounds : PlantBounds
+        λ_m, λ_M (kg).
+    stiffness : Environment, (float, float) or float
+        Stiffness range, N/m.
+    T : float
+        Sample period, s.
+    sensor : SensorSpec, optional
+        Filter and delay.
+    n_grid : int
+        Points per axis of the geometric (β, k) grid (>= 2).
+    normal : (3,) array, optional
+        Plane normal.
+
+    Returns
+    -------
+    SampledVerdict
+        ``delay`` is True when the sensor has a delay.
+    """
+    t = _period(T)
+    n = _normal(normal, stiffness)
+    worst = (-1.0, np.eye(3), 0.0)
+    pts = _samples(bounds, stiffness, n, "isotropic", n_grid)
+    for Bm, k in pts:
+        A = sensor_closed_loop(gains, Bm, k, t, sensor=sensor, normal=n)
+        r = float(np.max(np.abs(np.linalg.eigvals(A))))
+        if r > worst[0]:
+            worst = (r, Bm, k)
+    return SampledVerdict(
+        stable=bool(worst[0] < 1.0 - SAMPLED_SPECTRAL_RTOL),
+        spectral_radius=float(worst[0]),
+        worst_B=tuple(tuple(float(v) for v in row) for row in worst[1]),
+        worst_k=float(worst[2]),
+        sample_period=t,
+        delay=bool(sensor is not None and sensor.delay_samples > 0),
+        samples=len(pts),
+    )
+
+
+@dataclass(frozen=True)
+class SensorPeriodConstraint(SamplePeriodConstraint):
+    """:class:`SamplePeriodConstraint` with the problem's force sensor (filter, delay) in the loop.
+
+    Attributes
+    ----------
+    sensor : SensorSpec or None
+        Filter and delay of ``[sensor]`` (None: ideal, the parent's verdict).
+    """
+
+    sensor: Any = None
+
+    @classmethod
+    def from_problem(
+        cls, problem: Problem, bounds: PlantBounds | None = None, *, delay: bool = False
+    ) -> SensorPeriodConstraint:
+        """Build from a problem: its T, environment and ``[sensor]``.
+
+        Parameters
+        ----------
+        problem : Problem
+            Gives T (> 0), the stiffness range, n and the sensor.
+        bounds : PlantBounds, optional
+            Plant bounds; default ``problem.bounds``.
+        delay : bool
+            One-sample delay on the command (as the parent's).
+
+        Returns
+        -------
+        SensorPeriodConstraint
+        """
+        base = SamplePeriodConstraint.from_problem(problem, bounds, delay=delay)
+        sensor = getattr(problem, "sensor", None)
+        return cls(base.sample_period, base.bounds, base.stiffness, base.delay, base.vertices,
+                   base.normal, sensor)
+
+    def verdict(self, gains: Gains) -> SampledVerdict:
+        """The sampled-data verdict at T with the sensor in the loop.
+
+        Parameters
+        ----------
+        gains : Gains
+            Candidate gains.
+
+        Returns
+        -------
+        SampledVerdict
+        """
+        ideal = self.sensor is None or (
+            self.sensor.cutoff_hz is None and self.sensor.delay_samples == 0
+        )
+        if ideal:
+            return super().verdict(gains)
+        return sensor_verdict(gains, self.bounds, self.stiffness, self.sample_period,
+                              sensor=self.sensor, normal=self.normal)
+
+
+__all__ += ["sensor_chain", "sensor_closed_loop", "sensor_verdict", "SensorPeriodConstraint"]

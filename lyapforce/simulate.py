@@ -92,27 +92,66 @@ class SensorModel:
         Standard deviation of white Gaussian noise added to each component of the
         measured force, N. 0 disables noise.
     filter_time_constant : float
-        Time constant of a first-order low-pass filter on the measurement, s
-        (discretised exactly for piecewise-constant input: ``a = 1 - exp(-T/tau_f)``).
-        0 disables the filter.
+        Time constant ``τ_f = 1/(2π f_c)`` of the low-pass filter on the measurement, s
+        (discretised exactly for piecewise-constant input: first order
+        ``a = 1 - exp(-T/tau_f)``; the same filter as the sampled-data analysis,
+        :func:`lyapforce.sampled.sensor_chain`). 0 disables the filter.
     seed : int
         Seed of the noise generator (runs are reproducible).
+    filter_order : int
+        1 or 2 (second order ``ω_c²/(s² + 2ζω_c s + ω_c²)``).
+    damping : float
+        ζ of the second-order filter.
+    delay_samples : int
+        Transport delay of the force signal, samples (applied before the filter).
     """
 
     noise_std: float = 0.0
     filter_time_constant: float = 0.0
     seed: int = 0
+    filter_order: int = 1
+    damping: float = 0.7071067811865476
+    delay_samples: int = 0
 
     def __post_init__(self) -> None:
         for name in ("noise_std", "filter_time_constant"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
                 raise SpecError(f"sensor.{name}", f"must be a finite number >= 0, got {v!r}.")
+        # The filter order, damping and delay are validated as in the problem's [sensor].
+        from .spec import SensorSpec
+
+        SensorSpec(None, self.filter_order, self.damping, self.delay_samples)
+        object.__setattr__(self, "delay_samples", int(self.delay_samples))
+
+    @classmethod
+    def from_spec(cls, spec: Any, seed: int = 0) -> SensorModel:
+        """The sensor of a problem's ``[sensor]`` table (:class:`lyapforce.spec.SensorSpec`).
+
+        Parameters
+        ----------
+        spec : SensorSpec
+            Cut-off (Hz), filter order and damping, delay (samples), noise (N).
+        seed : int
+            Seed of the noise generator.
+
+        Returns
+        -------
+        SensorModel
+        """
+        tau = 0.0 if spec.cutoff_hz is None else 1.0 / (2.0 * math.pi * spec.cutoff_hz)
+        return cls(spec.noise_std, tau, seed, spec.filter_order, spec.damping, spec.delay_samples)
+
+    @property
+    def cutoff_hz(self) -> float | None:
+        """Cut-off of the filter, ``1/(2π τ_f)`` Hz (None without a filter)."""
+        tau = self.filter_time_constant
+        return None if tau == 0 else 1.0 / (2.0 * math.pi * tau)
 
     @property
     def active(self) -> bool:
         """Whether the sensor differs from an ideal one."""
-        return self.noise_std > 0 or self.filter_time_constant > 0
+        return self.noise_std > 0 or self.filter_time_constant > 0 or self.delay_samples > 0
 
 
 @dataclass(frozen=True)
@@ -490,6 +529,20 @@ class _Setup:
     x_d0: Array
     x_d1: Array
     t_switch: float
+    ramp_from: Array | None = None
+    ramp_speed: float | None = None
+
+    def setpoint(self, t: float) -> Array:
+        """x_d at time t: stepped at ``t_switch``, or moved there at ``ramp_speed`` m/s."""
+        if t < self.t_switch - 1e-12:
+            return self.x_d0
+        if self.ramp_speed is None or self.ramp_from is None:
+            return self.x_d1
+        d = self.x_d1 - self.ramp_from
+        L = float(np.linalg.norm(d))
+        if L == 0.0:
+            return self.x_d1
+        return self.ramp_from + min(1.0, self.ramp_speed * (t - self.t_switch) / L) * d
 
 
 def _initial_conditions(
@@ -507,6 +560,7 @@ def _initial_conditions(
     duration: float,
     branch: str,
     q_guess: Array | None,
+    approach_speed: float | None = None,
 ) -> _Setup:
     x_d = np.array(problem.task.position, dtype=float)
     p1, _ = tangent_basis(n)
@@ -535,7 +589,9 @@ def _initial_conditions(
             f"cannot place the arm at the start of the {scenario!r} scenario, x = {x_start.round(4).tolist()}: "
             f"{exc}. Move task.position or environment.point inside the workspace."
         ) from None
-    return _Setup(q0, np.zeros(3), integral0, x_d, x_d1, t_switch)
+    # The approach-speed limit moves x_d from the start (or the old set point) at that speed.
+    ramp_from = x_start if scenario != "setpoint" else x_d
+    return _Setup(q0, np.zeros(3), integral0, x_d, x_d1, t_switch, ramp_from, approach_speed)
 
 
 #: Said wherever a raw-bounds problem is simulated on the analytic point model.
@@ -601,6 +657,7 @@ def simulate(
     setpoint_step: float = 0.05,
     q_guess: Array | None = None,
     compute_lyapunov: bool = True,
+    controller_spec: Any = None,
 ) -> SimulationResult:
     """Simulate the arm of ``problem`` under a force/position controller.
 
@@ -638,7 +695,8 @@ def simulate(
     integrator : {"rk4", "semi-implicit"}
         Fixed-step classical Runge-Kutta, or semi-implicit (symplectic) Euler.
     sensor : SensorModel, optional
-        Force-sensor noise and filter (digital runs only).
+        Force-sensor noise, filter and delay (digital runs only); default the problem's
+        ``[sensor]`` (:meth:`SensorModel.from_spec`).
     desired_mass : float, optional
         m_d of the full-compensation law (9), kg. Default: the largest eigenvalue of
         B(x) at the start (so the compensated arm keeps its heaviest inertia).
@@ -650,6 +708,10 @@ def simulate(
         Initial guess for the inverse kinematics of the start.
     compute_lyapunov : bool
         Evaluate V(t) (needs ``rho``).
+    controller_spec : ControllerSpec, optional
+        Integral variant and approach-speed limit of the set point; default
+        ``problem.controller``. In contact every variant is the law (16) (same steady state
+        (12)–(13)); they differ in free space. Non-``always`` variants need T > 0.
 
     Returns
     -------
@@ -681,7 +743,13 @@ def simulate(
         raise SpecError("simulation.sample_period", f"T = {T!r} s exceeds the duration {duration!r} s.")
     if int(substeps) < 1:
         raise SpecError("substeps", f"must be >= 1, got {substeps!r}.")
-    sensor = sensor or SensorModel()
+    sensor = SensorModel.from_spec(problem.sensor) if sensor is None else sensor
+    cspec = problem.controller if controller_spec is None else controller_spec
+    if T == 0 and cspec.integral != "always":
+        raise SpecError(
+            "controller.integral",
+            f"the {cspec.integral!r} integral is a digital controller's: give a sample period T > 0.",
+        )
     if T == 0 and sensor.active:
         raise SpecError("sensor", "noise and filter model a sampled sensor: give a sample period T > 0.")
     if T > 0:
@@ -703,6 +771,7 @@ def simulate(
         robot, problem, scenario, gains, k=k, n=n, x0=x0, f_dn=f_dn,
         tangential_offset=float(tangential_offset), setpoint_step=float(setpoint_step),
         duration=duration, branch=branch, q_guess=q_guess,
+        approach_speed=cspec.approach_speed_limit,
     )
     x_inf, f_inf = equilibrium(n, x0, k, setup.x_d1, f_dn)
     m_d = None
@@ -722,6 +791,7 @@ def simulate(
         rec = _run_digital(
             robot, law, setup, n=n, x0=x0, k=k, f_d=f_d, x_inf=x_inf, T=T,
             substeps=int(substeps), duration=duration, integrator=integrator, sensor=sensor,
+            cspec=cspec, f_dn=f_dn,
         )
     else:
         rec = _run_continuous(
@@ -802,8 +872,15 @@ def _divergence(x: Array, xdot: Array, x_inf: Array) -> str:
 def _run_digital(
     robot: Robot, law: Law, setup: _Setup, *, n: Array, x0: Array, k: float, f_d: Array,
     x_inf: Array, T: float, substeps: int, duration: float, integrator: str, sensor: SensorModel,
+    cspec: Any = None, f_dn: float = 0.0,
 ) -> _Record:
-    """Sample-by-sample loop: measure, control, hold tau over T, integrate the plant."""
+    """Sample-by-sample loop: measure, control, hold tau over T, integrate the plant.
+
+    The force integral follows ``cspec.integral`` (:class:`lyapforce.spec.ControllerSpec`):
+    ``always`` as printed in (16), ``in_contact`` held while the measured normal force is at or
+    below the threshold, ``clamped`` to ``‖∫‖ <= integral_limit``. The measurement goes through
+    the sensor's delay and filter, :func:`lyapforce.sampled.sensor_chain` (the analysis' own).
+    """
     kin = robot.kinematics  # (x, J) in one pass (one Pinocchio call for Pinocchio arms)
     aba = robot.forward_dynamics
     c0 = float(n @ x0)
@@ -814,11 +891,22 @@ def _run_digital(
     noise = None
     if sensor.noise_std > 0:
         noise = np.random.default_rng(sensor.seed).normal(0.0, sensor.noise_std, size=(steps + 1, 3))
-    alpha = 1.0 - math.exp(-T / sensor.filter_time_constant) if sensor.filter_time_constant > 0 else 1.0
+    chain = None
+    if sensor.filter_time_constant > 0 or sensor.delay_samples > 0:
+        from .sampled import sensor_chain
+
+        As, Bs, Cs, Ds = sensor_chain(sensor, T)
+        # Start at the steady state of the first sample (the filter reads it at once).
+        s_ss = np.linalg.solve(np.eye(As.shape[0]) - As, Bs)[:, 0]
+        chain = (As, Bs[:, 0], Cs[0], float(Ds[0, 0]), s_ss)
+    variant = "always" if cspec is None else cspec.integral
+    limit = None if cspec is None else cspec.integral_limit
+    threshold = 0.0 if cspec is None else cspec.threshold(f_dn)
+    ramp = setup.ramp_speed is not None
     rec = _Record()
     q, qd = setup.q0.copy(), setup.qd0.copy()
     integral = setup.integral0.copy()
-    f_filt: Array | None = None
+    S: Array | None = None  # sensor state, one column per force component
     x_d = setup.x_d0 if i_switch > 0 else setup.x_d1
     rk4 = integrator == "rk4"
     r2, v2max = tol.DIVERGENCE_DISTANCE**2, tol.DIVERGENCE_SPEED**2
@@ -832,7 +920,9 @@ def _run_digital(
 
     for i in range(steps + 1):
         t = i * T
-        if i == i_switch:
+        if ramp:
+            x_d = setup.setpoint(t)
+        elif i == i_switch:
             x_d = setup.x_d1
         x, J = kin(q)
         xdot = J @ qd
@@ -843,9 +933,13 @@ def _run_digital(
             rec.diverged, rec.t_diverged = _divergence(x, xdot, x_inf), t
             break
         fm = f if noise is None else f + noise[i]
-        if alpha < 1.0:
-            f_filt = fm if f_filt is None else f_filt + alpha * (fm - f_filt)
-            fm = f_filt
+        if chain is not None:
+            As, bs, cs, ds, s_ss = chain
+            if S is None:
+                S = np.outer(s_ss, fm)
+            raw = fm
+            fm = cs @ S + ds * raw
+            S = As @ S + np.outer(bs, raw)
         tau = law(q, qd, x, J, xdot, fm, integral, x_d)
         rec.t.append(t)
         rec.q.append(q)
@@ -861,7 +955,16 @@ def _run_digital(
         if i == steps:
             break
         # Digital integral of the force error (rectangle rule, held with the sample).
-        integral = integral + T * (f_d - fm)
+        if variant == "always":
+            integral = integral + T * (f_d - fm)
+        elif variant == "in_contact":
+            if float(n @ fm) > threshold:
+                integral = integral + T * (f_d - fm)
+        else:  # clamped: anti-windup, ||integral|| <= limit
+            integral = integral + T * (f_d - fm)
+            norm = float(np.linalg.norm(integral))
+            if norm > limit:
+                integral = integral * (limit / norm)
         # Plant over one period with tau held (zero-order hold).
         for s in range(substeps):
             if rk4:
@@ -912,7 +1015,7 @@ def _run_continuous(
 
     for i in range(steps + 1):
         t = i * h
-        x_d = setup.x_d1 if t >= setup.t_switch - 1e-12 else setup.x_d0
+        x_d = setup.setpoint(t)
         x, J = kin(q)
         xdot = J @ qd
         delta = float(n @ x) - c0

@@ -37,6 +37,9 @@ __all__ = [
     "RobotSpec",
     "Workspace",
     "SimulationSpec",
+    "SensorSpec",
+    "ControllerSpec",
+    "INTEGRAL_VARIANTS",
     "Problem",
     "load_problem",
     "problem_from_dict",
@@ -298,10 +301,18 @@ class DesignSpec:
         γ_min >= 1: the certificate must survive λ_M and Φ both multiplied by this.
     rho : float, optional
         Fix ρ instead of letting the design choose it, 1/s.
+    max_force : float, optional
+        Largest normal contact force allowed after an impact, N (must exceed ``task.force``;
+        checked by :class:`Problem`). Used by the envelope and by ``tune``.
+    approach_speed : float, optional
+        Set-point approach speed the task needs, m/s: ``tune`` looks for gains whose
+        envelope allows it (:mod:`lyapforce.envelope`).
     """
 
     robustness_min: float = 1.5
     rho: float | None = None
+    max_force: float | None = None
+    approach_speed: float | None = None
 
     def __post_init__(self) -> None:
         g = _finite("design.robustness_min", self.robustness_min)
@@ -310,6 +321,11 @@ class DesignSpec:
         _set(self, "robustness_min", g)
         if self.rho is not None:
             _set(self, "rho", _positive("design.rho", self.rho, unit="1/s"))
+        # Envelope requirements (lyapforce.envelope): the largest contact force allowed after an
+        # impact, N, and the set-point approach speed the task needs, m/s.
+        for name in ("max_force", "approach_speed"):
+            if getattr(self, name) is not None:
+                _set(self, name, _positive(f"design.{name}", getattr(self, name)))
 
 
 # --------------------------------------------------------------------------- robot
@@ -462,6 +478,139 @@ class SimulationSpec:
         _set(self, "start_offset", _nonnegative("simulation.start_offset", self.start_offset))
 
 
+# --------------------------------------------------------------------------- sensor, controller
+@dataclass(frozen=True)
+class SensorSpec:
+    """The force sensor of the digital loop: low-pass filter, transport delay, noise.
+
+    Used by the sampled-data analysis and the envelope (:mod:`lyapforce.sampled`,
+    :mod:`lyapforce.envelope`) and by digital simulations (:class:`lyapforce.simulate.SensorModel`).
+    The filter acts on the sampled force: its ZOH equivalent, updated with the current sample
+    (first order: ``y_j = y_{j-1} + a (f_j - y_{j-1})``, ``a = 1 - exp(-2π f_c T)``).
+
+    Parameters
+    ----------
+    cutoff_hz : float, optional
+        Cut-off frequency f_c of the low-pass filter, Hz; None: no filter. Must lie below the
+        Nyquist frequency ``1/(2T)`` (checked by :class:`Problem` against
+        ``simulation.sample_period``).
+    filter_order : int
+        1 (``ω_c/(s + ω_c)``) or 2 (``ω_c²/(s² + 2ζω_c s + ω_c²)``).
+    damping : float
+        ζ of the second-order filter, > 0.
+    delay_samples : int
+        Transport delay d of the force signal, whole samples (>= 0).
+    noise_std : float
+        White measurement noise per component, N (>= 0; simulations only).
+    """
+
+    cutoff_hz: float | None = None
+    filter_order: int = 1
+    damping: float = 0.7071067811865476
+    delay_samples: int = 0
+    noise_std: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.cutoff_hz is not None:
+            _set(self, "cutoff_hz", _positive("sensor.cutoff_hz", self.cutoff_hz, unit="Hz"))
+        if isinstance(self.filter_order, bool) or self.filter_order not in (1, 2):
+            raise SpecError("sensor.filter_order", f"must be 1 or 2, got {self.filter_order!r}.")
+        _set(self, "filter_order", int(self.filter_order))
+        _set(self, "damping", _positive("sensor.damping", self.damping))
+        d = self.delay_samples
+        if isinstance(d, bool) or not isinstance(d, int | float) or d != int(d) or d < 0:
+            raise SpecError(
+                "sensor.delay_samples", f"must be a whole number of samples >= 0, got {d!r}."
+            )
+        _set(self, "delay_samples", int(d))
+        _set(self, "noise_std", _nonnegative("sensor.noise_std", self.noise_std))
+
+    def check_period(self, T: float, field_name: str = "simulation.sample_period") -> None:
+        """Raise a SpecError when the filter's cut-off is not below the Nyquist frequency of T.
+
+        Parameters
+        ----------
+        T : float
+            Sample period, s (0: continuous time, where a filter or delay is refused).
+        field_name : str
+            Where T comes from, for the message.
+        """
+        if T <= 0:
+            if self.cutoff_hz is not None or self.delay_samples:
+                raise SpecError(
+                    "sensor",
+                    f"a filter and a delay in samples model a digital sensor: give {field_name} > 0.",
+                )
+            return
+        if self.cutoff_hz is not None and self.cutoff_hz >= 0.5 / T:
+            raise SpecError(
+                "sensor.cutoff_hz",
+                f"{self.cutoff_hz:g} Hz is not below the Nyquist frequency 1/(2T) = {0.5 / T:g} Hz "
+                f"of T = {T:g} s; lower the cut-off or the sample period.",
+            )
+
+
+#: Force-integral variants of the law (16) in free space, see :class:`ControllerSpec`.
+INTEGRAL_VARIANTS = ("always", "in_contact", "clamped")
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """How the law (16) behaves before contact: its force integral and set-point speed.
+
+    In contact (force above the threshold, integral below its limit) every variant *is* the
+    law (16): the steady state (12)–(13) and the paper's theorem are unchanged. They differ
+    in free space only, where ``f = 0`` and the printed integral winds up at ``f_d`` N s per s.
+
+    Parameters
+    ----------
+    integral : {"always", "in_contact", "clamped"}
+        ``always``: the integral as printed (integrates ``f_d - f`` in free space too);
+        ``in_contact``: it integrates only while the measured normal force exceeds
+        ``contact_threshold`` (held otherwise); ``clamped``: anti-windup, ``‖∫‖ <= integral_limit``.
+    integral_limit : float, optional
+        Clamp of the integral, N s (> 0; needed by ``clamped``). It must exceed the
+        equilibrium's integral ``k_P n^T(x_∞ - x_d)/k_I`` in magnitude, or the clamp stops
+        the loop short of (12)–(13) (the envelope says so).
+    contact_threshold : float, optional
+        Force threshold of ``in_contact``, N (> 0); default a tenth of ``task.force``.
+    approach_speed_limit : float, optional
+        Largest speed of the position set point, m/s: x_d moves from the start towards
+        ``task.position`` at this speed (None: it steps there at once).
+    """
+
+    integral: str = "always"
+    integral_limit: float | None = None
+    contact_threshold: float | None = None
+    approach_speed_limit: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.integral not in INTEGRAL_VARIANTS:
+            raise SpecError(
+                "controller.integral",
+                f"unknown variant {self.integral!r}; choose one of {', '.join(INTEGRAL_VARIANTS)}.",
+            )
+        for name, unit in (
+            ("integral_limit", "N s"), ("contact_threshold", "N"), ("approach_speed_limit", "m/s")
+        ):
+            if getattr(self, name) is not None:
+                _set(self, name, _positive(f"controller.{name}", getattr(self, name), unit=unit))
+        if self.integral == "clamped" and self.integral_limit is None:
+            raise SpecError(
+                "controller.integral_limit", "integral = 'clamped' needs a limit > 0, in N s."
+            )
+
+    def threshold(self, f_dn: float) -> float:
+        """The ``in_contact`` force threshold, N: ``contact_threshold`` or ``f_dn / 10``.
+
+        Parameters
+        ----------
+        f_dn : float
+            Desired normal force, N.
+        """
+        return float(self.contact_threshold) if self.contact_threshold is not None else 0.1 * f_dn
+
+
 # --------------------------------------------------------------------------- problem
 @dataclass(frozen=True)
 class Problem:
@@ -481,6 +630,8 @@ class Problem:
     design: DesignSpec = field(default_factory=DesignSpec)
     simulation: SimulationSpec = field(default_factory=SimulationSpec)
     gains: Gains | None = None
+    sensor: SensorSpec = field(default_factory=SensorSpec)
+    controller: ControllerSpec = field(default_factory=ControllerSpec)
 
     def __post_init__(self) -> None:
         _set(self, "name", str(self.name))
@@ -492,6 +643,14 @@ class Problem:
             )
         if self.robot is not None and self.workspace is None and self.bounds is None:
             raise SpecError("workspace", "a [robot] problem needs a [workspace] box over which to bound B(x).")
+        self.sensor.check_period(self.simulation.sample_period)
+        mf = self.design.max_force
+        if mf is not None and mf <= self.task.force:
+            raise SpecError(
+                "design.max_force",
+                f"{mf:g} N is not above the desired force task.force = {self.task.force:g} N; "
+                "the steady state (13) alone reaches f_d.",
+            )
 
 
 _TABLES: dict[str, type] = {
@@ -503,6 +662,8 @@ _TABLES: dict[str, type] = {
     "design": DesignSpec,
     "simulation": SimulationSpec,
     "gains": Gains,
+    "sensor": SensorSpec,
+    "controller": ControllerSpec,
 }
 
 
