@@ -48,7 +48,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from enum import Enum
+from enum import StrEnum
 from typing import Any
 
 import numpy as np
@@ -91,7 +91,7 @@ CONTINUOUS_APPROACH_PERIOD = 1.0e-4
 _DIVERGED = 1.0
 
 
-class EnvelopeStatus(str, Enum):
+class EnvelopeStatus(StrEnum):
     """What an envelope number means; the text says what to try."""
 
     BOUNDED = "bounded"

@@ -254,3 +254,65 @@ def plot_certified_region(
     )
     return _finish(fig, path)
 
+
+
+def plot_envelope(env: Any, path: str | Path | None = None) -> Figure:
+    """Peak contact force and overshoot after the impact vs approach speed and stiffness.
+
+    Two panels over the envelope's :class:`~lyapforce.envelope.ImpactMap` (stiffness on a log
+    axis, foam 1e3 to steel 1e7 N/m; set-point approach speed on a log axis): the peak normal
+    force (N) and the overshoot ratio ``peak / f_d``. Cells where the digital loop is unstable
+    are blank, cells that lose contact are hatched; lines mark ``[k_min, k_max]``,
+    ``k_max_sampled`` and ``approach_speed_max``.
+
+    Parameters
+    ----------
+    env : Envelope
+        :func:`lyapforce.envelope.envelope` result with its impact map.
+    path : str or Path, optional
+        Also save the figure there (``.png`` or ``.svg``).
+
+    Returns
+    -------
+    Figure
+    """
+    from matplotlib.colors import LogNorm
+
+    im = env.impact
+    if im is None:
+        raise SpecError("envelope", "the envelope was computed without its figure data (figure=False).")
+    fig = Figure(figsize=(10.0, 4.2), layout="constrained")
+    axes = fig.subplots(1, 2, sharey=True)
+    data = (im.peak_force, im.peak_force / im.f_dn)
+    labels = ("peak normal force, N", "overshoot ratio peak / $f_d$")
+    for ax, z, lab in zip(axes, data, labels, strict=True):
+        zz = np.where(np.isfinite(z) & (z > 0), z, np.nan)
+        finite = zz[np.isfinite(zz)]
+        norm = LogNorm(vmin=float(finite.min()), vmax=float(finite.max())) if finite.size else None
+        pc = ax.pcolormesh(im.stiffness, im.speed, zz, shading="nearest", norm=norm, cmap="viridis")
+        fig.colorbar(pc, ax=ax, label=lab)
+        if im.lost_contact.any():
+            ax.contourf(im.stiffness, im.speed, im.lost_contact.astype(float), levels=[0.5, 1.5],
+                        colors="none", hatches=["//"])
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlim(im.stiffness[0], im.stiffness[-1])
+        ax.set_xlabel("surface stiffness k, N/m")
+        lo, hi = env.stiffness_range
+        ax.axvspan(lo, hi, color="w", alpha=0.15, lw=0)
+        ax.axvline(lo, color="w", lw=0.8, ls=":")
+        ax.axvline(hi, color="w", lw=0.8, ls=":")
+        ks = env.k_max_sampled.k_max
+        if ks:
+            ax.axvline(ks, color="C3", lw=1.2, label=f"k_max sampled {ks:.3g} N/m")
+        v = env.approach.speed_max
+        if v is not None:
+            ax.axhline(v, color="C1", lw=1.2, label=f"approach speed max {v:.3g} m/s")
+        if ks or v is not None:
+            ax.legend(loc="lower left", fontsize="x-small")
+    axes[0].set_ylabel("set-point approach speed, m/s")
+    fig.suptitle(f"Impact envelope at β = {im.beta:.3g} kg ({env.approach.integral} integral; "
+                 "hatched: loses contact; blank: unstable)", fontsize="medium")
+    return _finish(fig, path)
+
+__all__ += ["plot_envelope"]

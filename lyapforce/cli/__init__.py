@@ -14,7 +14,9 @@ import typer
 __all__ = ["app", "main"]
 
 #: Command modules, in the order their commands appear in ``--help``.
-COMMAND_MODULES = ("derive", "check", "tune", "repair", "bounds", "simulate", "campaign", "report")
+COMMAND_MODULES = (
+    "derive", "check", "tune", "repair", "bounds", "simulate", "envelope", "campaign", "report"
+)
 
 app = typer.Typer(
     name="lyapforce",
