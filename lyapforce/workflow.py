@@ -12,7 +12,9 @@ that they cannot disagree on them:
 3. **the sample-period rule**, stated once: when ``simulation.sample_period`` T > 0 the
    sampled-data loop at T is a design constraint for tuned gains
    (:func:`lyapforce.sampled.tune_sampled`) and a check for given ones
-   (:meth:`lyapforce.sampled.SamplePeriodConstraint.verdict`); T = 0 is continuous time.
+   (:meth:`lyapforce.sampled.SamplePeriodConstraint.verdict`), with the force sensor's filter
+   and delay of ``[sensor]`` in the loop (:class:`lyapforce.sampled.SensorPeriodConstraint`);
+   T = 0 is continuous time.
 
 Import direction: this module sits above ``spec``/``conditions``/``bounds``/``synthesis``/
 ``sampled`` and below ``simulate``, ``campaign``, ``job``, ``report`` and ``cli``; it imports
@@ -28,7 +30,7 @@ from typing import TYPE_CHECKING
 
 from .bounds import BoundsResult, plant_bounds_for
 from .conditions import CheckResult, check
-from .errors import SpecError
+from .errors import InfeasibleError, SpecError
 from .spec import Gains, PlantBounds, Problem
 from .status import BoundsKind, GainSource, SamplePeriodStatus, Verdict
 from .synthesis import TuneResult, tune
@@ -226,9 +228,10 @@ def design(
     constrained = T > 0 and sample_period
     constraint = None
     if constrained:
-        from .sampled import SamplePeriodConstraint
+        # The loop at T includes the problem's [sensor] (filter, delay): a constraint too.
+        from .sampled import SensorPeriodConstraint
 
-        constraint = SamplePeriodConstraint.from_problem(problem, pb)
+        constraint = SensorPeriodConstraint.from_problem(problem, pb)
 
     if chosen is not None:
         chk = check(chosen, pb, rho=problem.design.rho, stiffness=stiffness)
@@ -242,10 +245,25 @@ def design(
     if constraint is not None:
         from . import sampled
 
-        st = sampled.tune_sampled(
-            pb, problem.limits, stiffness=stiffness, design=problem.design, constraint=constraint,
-            solver=solver,
-        )
+        try:
+            st = sampled.tune_sampled(
+                pb, problem.limits, stiffness=stiffness, design=problem.design,
+                constraint=constraint, solver=solver,
+            )
+        except InfeasibleError as exc:
+            sensor = problem.sensor
+            if sensor.cutoff_hz is None and sensor.delay_samples == 0:
+                raise
+            msg = str(exc)
+            if exc.suggestion and msg.endswith(exc.suggestion):
+                msg = msg[: -len(exc.suggestion)].rstrip()
+            raise InfeasibleError(
+                f"{msg} The loop includes the force sensor's filter and delay.",
+                blocking=(*exc.blocking, "sensor.cutoff_hz", "sensor.delay_samples"),
+                suggestion="Raise sensor.cutoff_hz or lower sensor.delay_samples (a slower or "
+                "later force signal destabilises the loop); or " + exc.suggestion[0].lower()
+                + exc.suggestion[1:],
+            ) from None
         status = SamplePeriodStatus.MET if st.rounds == 1 else SamplePeriodStatus.MET_KF_CAPPED
         res = st.tune
         return Design(problem, bounds, res.gains, source, res.check, _tuned_rho(res), res, status,

@@ -436,3 +436,64 @@ def test_cli_envelope_bad_input_exit_2(args, field):
     r = CliRunner().invoke(app, ["envelope", "examples/point_mass.toml", *args])
     assert r.exit_code == 2
     assert field in r.output and "Traceback" not in r.output
+
+
+# --------------------------------------------------------------------------- the workflow
+def test_design_checks_given_gains_with_the_sensor_in_the_loop():
+    from lyapforce.status import SamplePeriodStatus
+    from lyapforce.workflow import design
+
+    g = Gains(1000.0, 100.0, 4.0, 5.0)
+    p = _point_problem(stiffness=(1e4, 4e4))
+    assert design(p, g).sample_period is SamplePeriodStatus.MET
+    slow = replace(p, sensor=SensorSpec(cutoff_hz=5.0, delay_samples=10))
+    d = design(slow, g)
+    assert d.sample_period is SamplePeriodStatus.VIOLATED
+    assert d.sampled.spectral_radius > 1.0
+
+
+@pytest.mark.slow
+def test_tune_names_the_sensor_when_it_blocks():
+    from lyapforce.errors import InfeasibleError
+    from lyapforce.spec import Range, load_problem
+    from lyapforce.workflow import design
+
+    p = load_problem("examples/point_mass.toml")
+    p = replace(p, limits=replace(p.limits, kf=Range(2.0, 5.0, "limits.kf")),
+                sensor=SensorSpec(cutoff_hz=5.0, delay_samples=10))
+    with pytest.raises(InfeasibleError, match="sensor.cutoff_hz") as info:
+        design(p)
+    assert {"sensor.cutoff_hz", "sensor.delay_samples"} <= set(info.value.blocking)
+
+
+def test_problem_file_sensor_and_controller_tables(tmp_path):
+    from lyapforce.spec import load_problem
+
+    f = tmp_path / "p.toml"
+    f.write_text(
+        '[bounds]\nlambda_max = 5.0\nphi = 1.0\n'
+        '[sensor]\ncutoff_hz = 100.0\nfilter_order = 2\ndamping = 0.5\ndelay_samples = 2\n'
+        '[controller]\nintegral = "clamped"\nintegral_limit = 3.0\napproach_speed_limit = 0.1\n'
+        '[design]\nmax_force = 50.0\napproach_speed = 0.05\n'
+    )
+    p = load_problem(f)
+    assert p.sensor == SensorSpec(100.0, 2, 0.5, 2, 0.0)
+    assert p.controller == ControllerSpec("clamped", 3.0, None, 0.1)
+    assert (p.design.max_force, p.design.approach_speed) == (50.0, 0.05)
+
+
+def test_cli_simulate_sensor_and_integral_flags():
+    import json
+
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    r = CliRunner().invoke(app, ["simulate", "examples/point_mass.toml", "--kp", "2000", "--kd",
+                                 "150", "--kf", "0.5", "--ki", "5", "--scenario", "unplanned",
+                                 "--duration", "0.2", "--delay-samples", "2", "--integral",
+                                 "in_contact", "--approach-speed-limit", "0.1", "--json", "-q"])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["duration"] == pytest.approx(0.2)
+    bad = CliRunner().invoke(app, ["simulate", "examples/point_mass.toml", "--delay-samples", "-1"])
+    assert bad.exit_code == 2 and "sensor.delay_samples" in bad.output

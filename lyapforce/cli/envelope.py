@@ -10,58 +10,15 @@ line; ``--json`` prints :meth:`lyapforce.envelope.Envelope.to_dict`.
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
 from ._common import emit_json, guarded, load_problem_arg, output_path
-from .simulate import GAIN_FLAG_HELP, resolve_gains
+from .simulate import GAIN_FLAG_HELP, INTEGRAL_HELP, controller_overrides, resolve_gains
 
-__all__ = ["register", "INTEGRAL_HELP"]
-
-INTEGRAL_HELP = (
-    "Force integral in free space: always (as printed in (16)), in_contact (only while the "
-    "measured force exceeds the threshold), clamped (|integral| <= --integral-limit). In "
-    "contact all three are the law (16): the steady state (12)-(13) is unchanged."
-)
-
-
-def controller_overrides(problem, integral, integral_limit, contact_threshold, approach_speed):  # noqa: ANN001, ANN201
-    """The problem with the ``[controller]`` flags applied (validated as the table is).
-
-    Parameters
-    ----------
-    problem : Problem
-        The problem.
-    integral : str or None
-        ``--integral``.
-    integral_limit : float or None
-        ``--integral-limit``, N s.
-    contact_threshold : float or None
-        ``--contact-threshold``, N.
-    approach_speed : float or None
-        ``--approach-speed-limit``, m/s.
-
-    Returns
-    -------
-    Problem
-    """
-    from ..spec import ControllerSpec
-
-    c = problem.controller
-    given = {
-        "integral": integral, "integral_limit": integral_limit,
-        "contact_threshold": contact_threshold, "approach_speed_limit": approach_speed,
-    }
-    given = {k: v for k, v in given.items() if v is not None}
-    if not given:
-        return problem
-    base = {f: getattr(c, f) for f in ("integral", "integral_limit", "contact_threshold",
-                                        "approach_speed_limit")}
-    return replace(problem, controller=ControllerSpec(**{**base, **given}))
-
+__all__ = ["register"]
 
 def _fmt(v: float | None, unit: str, none: str) -> str:
     return none if v is None else f"{v:.4g} {unit}"

@@ -8,6 +8,7 @@ given), which override gains tuned for the problem; all three through the one wo
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -17,7 +18,7 @@ from ..spec import Gains, Problem
 from ..workflow import GAIN_NAMES, Design, design
 from ._common import emit_json, guarded, load_problem_arg, output_path
 
-__all__ = ["register", "resolve_gains", "GAIN_FLAG_HELP"]
+__all__ = ["register", "resolve_gains", "GAIN_FLAG_HELP", "INTEGRAL_HELP", "controller_overrides"]
 
 GAIN_FLAG_HELP = {
     "kp": "Position gain k_P, N/m (overrides the problem's [gains] / tuned gains).",
@@ -25,6 +26,54 @@ GAIN_FLAG_HELP = {
     "kf": "Proportional force gain k_F (dimensionless).",
     "ki": "Integral force gain k_I, 1/s.",
 }
+
+
+INTEGRAL_HELP = (
+    "Force integral in free space: always (as printed in (16)), in_contact (only while the "
+    "measured force exceeds the threshold), clamped (|integral| <= --integral-limit). In "
+    "contact all three are the law (16): the steady state (12)-(13) is unchanged."
+)
+
+
+def controller_overrides(
+    problem: Problem,
+    integral: str | None,
+    integral_limit: float | None,
+    contact_threshold: float | None,
+    approach_speed: float | None,
+) -> Problem:
+    """The problem with the ``[controller]`` flags applied (validated as the table is).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    integral : str or None
+        ``--integral``.
+    integral_limit : float or None
+        ``--integral-limit``, N s.
+    contact_threshold : float or None
+        ``--contact-threshold``, N.
+    approach_speed : float or None
+        ``--approach-speed-limit``, m/s.
+
+    Returns
+    -------
+    Problem
+    """
+    from ..spec import ControllerSpec
+
+    c = problem.controller
+    given = {
+        "integral": integral, "integral_limit": integral_limit,
+        "contact_threshold": contact_threshold, "approach_speed_limit": approach_speed,
+    }
+    given = {k: v for k, v in given.items() if v is not None}
+    if not given:
+        return problem
+    base = {f: getattr(c, f) for f in ("integral", "integral_limit", "contact_threshold",
+                                        "approach_speed_limit")}
+    return replace(problem, controller=ControllerSpec(**{**base, **given}))
 
 
 def resolve_gains(problem: Problem, flags: dict[str, float | None], *, show_progress: bool | None = None) -> Design:
@@ -139,10 +188,26 @@ def register(app: typer.Typer) -> None:
             float | None, typer.Option("--sample-period", help="Controller period T, s; 0 for continuous time.")
         ] = None,
         integrator: Annotated[str, typer.Option("--integrator", help="rk4 or semi-implicit.")] = "rk4",
-        noise: Annotated[float, typer.Option("--noise", help="Force-sensor noise std, N (digital runs).")] = 0.0,
+        noise: Annotated[
+            float | None, typer.Option("--noise", help="Force-sensor noise std, N (digital runs; default the problem's [sensor]).")
+        ] = None,
         sensor_filter: Annotated[
-            float, typer.Option("--filter", help="Force-sensor first-order filter time constant, s.")
-        ] = 0.0,
+            float | None, typer.Option("--filter", help="Force-sensor filter time constant 1/(2π f_c), s (0: none).")
+        ] = None,
+        delay_samples: Annotated[
+            int | None, typer.Option("--delay-samples", help="Force-signal delay, samples (default the problem's).")
+        ] = None,
+        integral: Annotated[str | None, typer.Option("--integral", help=INTEGRAL_HELP)] = None,
+        integral_limit: Annotated[
+            float | None, typer.Option("--integral-limit", help="Clamp of the integral, N s (integral = clamped).")
+        ] = None,
+        contact_threshold: Annotated[
+            float | None, typer.Option("--contact-threshold", help="Force threshold of in_contact, N (default f_d/10).")
+        ] = None,
+        approach_speed_limit: Annotated[
+            float | None,
+            typer.Option("--approach-speed-limit", help="Largest speed of the position set point, m/s (default: step)."),
+        ] = None,
         seed: Annotated[int, typer.Option("--seed", help="Seed of the sensor noise.")] = 0,
         json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
         plot: Annotated[Path | None, typer.Option("--plot", help="Save the run's figure (.png or .svg).")] = None,
@@ -153,8 +218,18 @@ def register(app: typer.Typer) -> None:
 
         output_path(plot, "--plot", (".png", ".svg"))
         prob = load_problem_arg(problem)
+        prob = controller_overrides(prob, integral, integral_limit, contact_threshold,
+                                    approach_speed_limit)
         from ..simulate import simulation_problem
 
+        # The sensor flags override the problem's [sensor]; checked before any tuning.
+        base = SensorModel.from_spec(prob.sensor, seed)
+        sensor = replace(
+            base,
+            noise_std=base.noise_std if noise is None else noise,
+            filter_time_constant=base.filter_time_constant if sensor_filter is None else sensor_filter,
+            delay_samples=base.delay_samples if delay_samples is None else delay_samples,
+        )
         prob, sim_note = simulation_problem(prob)
         if sim_note and not quiet:
             typer.echo(f"note: {sim_note}", err=True)
@@ -167,7 +242,6 @@ def register(app: typer.Typer) -> None:
                 f"T = {T:g} s; this run uses T = {sample_period:g} s.",
                 err=True,
             )
-        sensor = SensorModel(noise_std=noise, filter_time_constant=sensor_filter, seed=seed)
         res = simulate(
             prob, choice.gains, controller=controller, scenario=scenario, rho=choice.rho,
             duration=duration, sample_period=sample_period, integrator=integrator, sensor=sensor,
