@@ -600,6 +600,24 @@ class ControllerSpec:
                 "controller.integral_limit", "integral = 'clamped' needs a limit > 0, in N s."
             )
 
+    def free_space_note(self, f_dn: float) -> str:
+        """How this variant differs from the printed law (16) in free space (one sentence).
+
+        Parameters
+        ----------
+        f_dn : float
+            Desired normal force, N.
+        """
+        if self.integral == "always":
+            return (f"integral as printed in (16): in free space it winds up at f_d = {f_dn:g} N s "
+                    "per second.")
+        same = "in contact it is the law (16), with the same steady state (12)-(13)"
+        if self.integral == "in_contact":
+            return (f"integral held while the measured force is at or below "
+                    f"{self.threshold(f_dn):g} N (free space); {same}.")
+        return (f"integral clamped to |∫| <= {self.integral_limit:g} N s (anti-windup); {same} "
+                "while the equilibrium's integral is within the clamp.")
+
     def threshold(self, f_dn: float) -> float:
         """The ``in_contact`` force threshold, N: ``contact_threshold`` or ``f_dn / 10``.
 

@@ -14,7 +14,10 @@ that they cannot disagree on them:
    (:func:`lyapforce.sampled.tune_sampled`) and a check for given ones
    (:meth:`lyapforce.sampled.SamplePeriodConstraint.verdict`), with the force sensor's filter
    and delay of ``[sensor]`` in the loop (:class:`lyapforce.sampled.SensorPeriodConstraint`);
-   T = 0 is continuous time.
+   T = 0 is continuous time;
+4. **the envelope requirement**: when ``design.max_force`` or ``design.approach_speed`` is set,
+   tuned gains must approach the surface within them (:func:`lyapforce.envelope.meet_requirement`,
+   an accept/reject test with narrowed k_D/k_I limits) and given ones are checked.
 
 Import direction: this module sits above ``spec``/``conditions``/``bounds``/``synthesis``/
 ``sampled`` and below ``simulate``, ``campaign``, ``job``, ``report`` and ``cli``; it imports
@@ -26,7 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from .bounds import BoundsResult, plant_bounds_for
 from .conditions import CheckResult, check
@@ -95,6 +98,9 @@ class Design:
         The sampled-data verdict of the gains at T (None when T = 0 or not checked).
     sampled_tune : SampledTuneResult or None
         The T-constrained design (:func:`lyapforce.sampled.tune_sampled`), when one ran.
+    envelope_requirement : EnvelopeRequirement or None
+        Whether the gains meet ``design.max_force`` / ``design.approach_speed``
+        (:mod:`lyapforce.envelope`); None when the problem sets neither.
     """
 
     problem: Problem
@@ -107,6 +113,7 @@ class Design:
     sample_period: SamplePeriodStatus = SamplePeriodStatus.CONTINUOUS
     sampled: SampledVerdict | None = None
     sampled_tune: SampledTuneResult | None = None
+    envelope_requirement: Any = None
 
     @property
     def certified(self) -> bool:
@@ -131,6 +138,9 @@ class Design:
             parts.append("not certified for the plant bounds: V(t) is not the proof's function")
         if self.sample_period is SamplePeriodStatus.VIOLATED:
             parts.append(f"sampled-data loop unstable at T = {self.problem.simulation.sample_period:g} s")
+        req = self.envelope_requirement
+        if req is not None and not req.met:
+            parts.append("the approach does not meet design.max_force / design.approach_speed")
         return "; ".join(parts)
 
 
@@ -216,6 +226,8 @@ def design(
     """
     if bounds is None:
         bounds = problem_bounds(problem, show_progress=show_progress)
+    if problem.design.max_force is not None or problem.design.approach_speed is not None:
+        return _design_for_envelope(problem, gains, bounds, sample_period, solver)
     chosen, source = _given_gains(problem, gains)
     if chosen is None and source is GainSource.GIVEN:
         assert isinstance(gains, Mapping)
@@ -271,6 +283,33 @@ def design(
     res = tune(pb, problem.limits, stiffness=stiffness, design=problem.design, solver=solver)
     status, _ = _status_without_design(T, sample_period)
     return Design(problem, bounds, res.gains, source, res.check, _tuned_rho(res), res, status)
+
+
+def _design_for_envelope(
+    problem: Problem,
+    gains: Gains | Mapping[str, float] | None,
+    bounds: ProblemBounds,
+    sample_period: bool,
+    solver: str,
+) -> Design:
+    """The envelope requirement rule: tuned gains must meet ``design.max_force`` and
+    ``design.approach_speed`` (:func:`lyapforce.envelope.meet_requirement`); given ones are
+    checked (:func:`lyapforce.envelope.check_requirement`)."""
+    from .envelope import check_requirement, meet_requirement
+
+    plain = replace(problem, design=replace(problem.design, max_force=None, approach_speed=None))
+    base = replace(design(plain, gains, bounds=bounds, sample_period=sample_period, solver=solver),
+                   problem=problem)
+    if base.source is not GainSource.TUNED:
+        return replace(base, envelope_requirement=check_requirement(problem, base.gains, base.plant))
+
+    def redesign(limits: object) -> Design:
+        d = design(replace(plain, limits=limits), bounds=bounds, sample_period=sample_period,
+                   solver=solver)
+        return replace(d, problem=problem)
+
+    d, req = meet_requirement(base, redesign)
+    return replace(d, envelope_requirement=req)
 
 
 def _tuned_rho(res: TuneResult) -> float | None:

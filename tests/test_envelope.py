@@ -497,3 +497,37 @@ def test_cli_simulate_sensor_and_integral_flags():
     assert json.loads(r.stdout)["duration"] == pytest.approx(0.2)
     bad = CliRunner().invoke(app, ["simulate", "examples/point_mass.toml", "--delay-samples", "-1"])
     assert bad.exit_code == 2 and "sensor.delay_samples" in bad.output
+
+
+# --------------------------------------------------------------------------- design requirement
+def test_given_gains_are_checked_against_max_force_and_approach_speed():
+    from lyapforce.workflow import design
+
+    g = Gains(2000.0, 150.0, 0.5, 5.0)
+    p = _point_problem(stiffness=(1e4, 1e4), duration=1.5, max_force=25.0)
+    ok = design(replace(p, design=replace(p.design, approach_speed=0.05)), g)
+    assert ok.envelope_requirement.met and ok.gains == g
+    fast = design(replace(p, design=replace(p.design, approach_speed=0.5)), g)
+    assert not fast.envelope_requirement.met and fast.gains == g
+    assert "design.max_force" in fast.note
+    assert design(p, g).envelope_requirement.met  # max_force alone: some bounce-free speed
+
+
+@pytest.mark.slow
+def test_tune_meets_max_force_and_approach_speed_or_names_the_blocking_limit():
+    from lyapforce.errors import InfeasibleError
+    from lyapforce.spec import load_problem
+    from lyapforce.workflow import design
+
+    p = load_problem("examples/point_mass.toml")
+    # the first design reaches 0.346 m/s without a bounce; 0.5 m/s and 150 N need more damping
+    want = replace(p, design=replace(p.design, max_force=150.0, approach_speed=0.5))
+    d = design(want)
+    req = d.envelope_requirement
+    assert req.met and req.tries > 1 and req.changed_limits
+    assert req.approach.speed_max >= 0.5 and d.certified
+    assert p.limits.contains(d.gains)
+    blocked = replace(p, design=replace(p.design, max_force=60.0, approach_speed=0.3))
+    with pytest.raises(InfeasibleError, match="design.max_force") as info:
+        design(blocked)
+    assert "design.approach_speed" in info.value.blocking
