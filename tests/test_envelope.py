@@ -29,6 +29,7 @@ import scipy.optimize
 
 from lyapforce.envelope import (
     EnvelopeStatus,
+    approach_runs,
     approach_speed_max,
     confirm_approach,
     envelope,
@@ -531,3 +532,27 @@ def test_tune_meets_max_force_and_approach_speed_or_names_the_blocking_limit():
     with pytest.raises(InfeasibleError, match="design.max_force") as info:
         design(blocked)
     assert "design.approach_speed" in info.value.blocking
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("variant", "sensor"),
+    [("always", None), ("in_contact", SensorSpec(cutoff_hz=50.0, delay_samples=1)),
+     ("clamped", SensorSpec(cutoff_hz=80.0, filter_order=2))],
+    ids=["always", "in_contact-filter-delay", "clamped-order2"],
+)
+def test_linearised_approach_is_the_exact_response_of_the_point_mass(variant, sensor):
+    # The nonlinear run (unilateral contact, RK4 with 10 substeps) of a constant isotropic point
+    # mass is the envelope's model up to the integrator: the peak force agrees to 1e-4.
+    g = Gains(2000.0, 150.0, 0.5, 5.0)
+    cs = ControllerSpec(integral=variant, integral_limit=0.5 if variant == "clamped" else None)
+    for v in (0.1, 0.3):
+        p = _point_problem(stiffness=(2e4, 2e4), duration=1.0, sensor=sensor,
+                           controller=replace(cs, approach_speed_limit=v))
+        lin = approach_runs(g, BETA, 2e4, v, T=1e-3, f_dn=10.0, setpoint_depth=0.01,
+                            start_offset=0.02, settle=1.0, controller=cs, sensor=sensor)
+        res = simulate(p, g, robot=_robot(), scenario="unplanned", tangential_offset=0.0,
+                       compute_lyapunov=False, duration=0.03 / v + 1.0, substeps=10)
+        peak = res.metrics.force_overshoot + 10.0
+        assert peak == pytest.approx(float(lin.peak_force[0]), rel=1e-4)
+        assert (res.metrics.contact_losses > 0) == bool(lin.lost_contact[0])
