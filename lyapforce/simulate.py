@@ -24,6 +24,12 @@ Both run as digital controllers at a sample period ``T`` with zero-order hold (t
 plant is integrated sample by sample with fixed-step RK4 or semi-implicit Euler), or
 in continuous time (``T = 0``; the force integral is then a state of the ODE).
 
+Digital runs follow the problem's ``[sensor]`` (noise, low-pass filter, delay of the force
+signal: :class:`SensorModel`, the same filter as :func:`lyapforce.sampled.sensor_chain`) and
+``[controller]`` (:class:`lyapforce.spec.ControllerSpec`): the force integral as printed
+(``always``), gated on contact (``in_contact``) or clamped (``clamped``), and an optional speed
+limit on the set point. In contact the variants are the law (16); they differ in free space.
+
 Each run returns a :class:`SimulationResult` holding the trajectories and
 :class:`SimulationMetrics`, including the proof's Lyapunov function ``V(t)`` of eqs.
 (29)-(30) evaluated along the run. A run that diverges (non-finite state, runaway) is
@@ -47,7 +53,7 @@ import numpy as np
 from . import tolerances as tol
 from .errors import LyapforceError, SimulationError, SpecError
 from .robots import Robot
-from .spec import Gains, Problem, RobotSpec, to_dict
+from .spec import Gains, Problem, RobotSpec, SensorSpec, to_dict
 from .workflow import Design, ProblemBounds, design
 
 __all__ = [
@@ -119,8 +125,6 @@ class SensorModel:
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
                 raise SpecError(f"sensor.{name}", f"must be a finite number >= 0, got {v!r}.")
         # The filter order, damping and delay are validated as in the problem's [sensor].
-        from .spec import SensorSpec
-
         SensorSpec(None, self.filter_order, self.damping, self.delay_samples)
         object.__setattr__(self, "delay_samples", int(self.delay_samples))
 
