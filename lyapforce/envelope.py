@@ -1028,7 +1028,8 @@ def envelope(
     Ta = T if T > 0 else CONTINUOUS_APPROACH_PERIOD
     if T <= 0:
         notes.append(f"continuous-time controller: the approach is analysed with a "
-                     f"{Ta * 1e3:g} ms digital loop standing in for it.")
+                     f"{Ta * 1e3:g} ms digital loop standing in for it, and not confirmed by "
+                     "nonlinear simulation.")
     f_dn = float(problem.task.force)
     depth = _setpoint_depth(problem)
     settle = float(problem.simulation.duration)

@@ -556,3 +556,20 @@ def test_linearised_approach_is_the_exact_response_of_the_point_mass(variant, se
         peak = res.metrics.force_overshoot + 10.0
         assert peak == pytest.approx(float(lin.peak_force[0]), rel=1e-4)
         assert (res.metrics.contact_losses > 0) == bool(lin.lost_contact[0])
+
+
+def test_certified_gains_are_stable_on_every_surface(rng):
+    # (41)-(43) need k_I/k'_F < ρ < k_D/λ_M, hence k'_F k_D > λ_M k_I: k_max_continuous is None.
+    from lyapforce.conditions import check_many
+
+    pb = PlantBounds(lambda_max=6.0, phi=4.0, lambda_min=2.0)
+    G = 10 ** rng.uniform([2, 1, -1, -1], [4, 3, 0.7, 1.7], size=(4000, 4))
+    res = check_many(*G.T, lambda_max=pb.lambda_max, phi=pb.phi, lambda_min=pb.lambda_min)
+    cert = np.asarray(res.certified, dtype=bool)
+    assert cert.sum() >= 50  # the sample reaches the certified set
+    for row, c in zip(G, cert, strict=True):
+        k = k_max_continuous(Gains(*row), pb)
+        if c:
+            assert k is None
+        else:
+            assert k is None or k > 0
