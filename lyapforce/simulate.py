@@ -72,6 +72,7 @@ __all__ = [
     "simulation_problem",
     "POINT_MODEL_NOTE",
     "simulate",
+    "python_only_reason",
 ]
 
 #: Controllers: the paper's law (16) and full compensation (9)+(11).
@@ -808,6 +809,37 @@ def simulate(
         n=n, x0=x0, k=k, f_dn=f_dn, x_inf=x_inf, f_inf=f_inf, T=T, h=h, integrator=integrator,
         wall=wall, t_event=setup.t_switch, compute_lyapunov=compute_lyapunov,
     )
+
+
+def python_only_reason(sensor: SensorModel, controller_spec: Any) -> str | None:
+    """Why a run needs the Python loop: a sensor or controller feature beyond the printed law.
+
+    The digital sensor's delay and second-order filter, the ``in_contact``/``clamped``
+    integral and the set-point speed limit live in :func:`_run_digital` /
+    :func:`_run_continuous` only; an engine that does not implement them must not run them.
+
+    Parameters
+    ----------
+    sensor : SensorModel
+        The run's sensor.
+    controller_spec : ControllerSpec or None
+        The run's integral variant and set-point speed limit.
+
+    Returns
+    -------
+    str or None
+        The first such feature, in words; None when the run uses none of them.
+    """
+    if sensor.delay_samples > 0:
+        return f"a {sensor.delay_samples}-sample sensor delay"
+    if sensor.filter_time_constant > 0 and sensor.filter_order != 1:
+        return "a second-order sensor filter"
+    if controller_spec is not None:
+        if controller_spec.integral != "always":
+            return f"the {controller_spec.integral!r} force integral"
+        if controller_spec.approach_speed_limit is not None:
+            return "a set-point approach-speed limit"
+    return None
 
 
 # The control law as a function of the sampled measurements. Returns the joint torque.
