@@ -709,6 +709,20 @@ def tune_sampled(
 # those above (:func:`plant_matrices`, :func:`discretize`).
 
 
+def _loop_normal(normal: Any, stiffness: Any) -> np.ndarray:
+    """The unit normal: ``normal``, else the environment's, else ``(0, 0, 1)`` (validated).
+
+    The same rule as the normal of :func:`sampled_verdict` (``closedloop.unit_normal`` once
+    the numeric home is merged; kept local so that this block does not depend on where it lives).
+    """
+    if normal is None:
+        normal = stiffness.n if hasattr(stiffness, "n") else (0.0, 0.0, 1.0)
+    n = np.asarray(normal, dtype=float).reshape(-1)
+    if n.shape != (3,) or not np.all(np.isfinite(n)) or np.linalg.norm(n) < 1e-12:
+        raise SpecError("normal", f"expected a non-zero 3-vector, got {normal!r}.")
+    return n / np.linalg.norm(n)
+
+
 def sensor_chain(sensor: Any, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     r"""The digital force sensor as a discrete state space ``m_j = C s_j + D r_j``.
 
@@ -819,7 +833,7 @@ def sensor_closed_loop(
         Square, of size ``7 + d + filter order``.
     """
     t = _period(T)
-    n = _normal(normal, 1.0)
+    n = _loop_normal(normal, None)
     k = float(stiffness)
     A, Bp = plant_matrices(B, k, n)
     Phi, Gam = discretize(A, Bp, t)
@@ -883,7 +897,7 @@ def sensor_verdict(
         ``delay`` is True when the sensor has a delay.
     """
     t = _period(T)
-    n = _normal(normal, stiffness)
+    n = _loop_normal(normal, stiffness)
     worst = (-1.0, np.eye(3), 0.0)
     pts = _samples(bounds, stiffness, n, "isotropic", n_grid)
     for Bm, k in pts:
