@@ -902,6 +902,9 @@ class Envelope:
         below it stops the loop short of (12)–(13).
     notes : tuple of str
         Scope and anything amiss.
+    requirement : EnvelopeRequirement or None
+        Whether the gains meet ``design.max_force`` / ``design.approach_speed`` (from the
+        design, when the problem sets them).
     """
 
     gains: Gains
@@ -918,6 +921,7 @@ class Envelope:
     impact: ImpactMap | None
     integral_at_equilibrium: float
     notes: tuple[str, ...] = field(default_factory=tuple)
+    requirement: Any = None
 
     def summary(self) -> str:
         """One line: "stable on surfaces up to … N/m at T = … ms with a … Hz filter; …"."""
@@ -975,6 +979,11 @@ class Envelope:
             "integral_at_equilibrium": self.integral_at_equilibrium,
             "impact_map": None if self.impact is None else self.impact.to_dict(),
             "notes": list(self.notes),
+            "requirement": None if self.requirement is None else {
+                "met": self.requirement.met, "max_force": self.requirement.max_force,
+                "approach_speed": self.requirement.approach_speed,
+                "tries": self.requirement.tries,
+                "changed_limits": list(self.requirement.changed_limits)},
         }
 
 
@@ -1062,7 +1071,7 @@ def envelope(
                           settle=min(settle, 2.0), sensor=sensor if T > 0 else None,
                           controller=cs, k_stable=ks.k_max)
     return Envelope(g, lam_min, lam_max, krange, T, sensor, cs, kc, ks, approach, checks, imap,
-                    float(i_eq), tuple(notes))
+                    float(i_eq), tuple(notes), getattr(d, "envelope_requirement", None))
 
 
 # --------------------------------------------------------------------------- design requirement

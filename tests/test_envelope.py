@@ -586,3 +586,23 @@ def test_python_only_reason_names_each_feature_beyond_the_printed_law():
         SensorModel(filter_time_constant=0.01, filter_order=2), None)
     assert "in_contact" in python_only_reason(ideal, ControllerSpec(integral="in_contact"))
     assert "approach-speed" in python_only_reason(ideal, ControllerSpec(approach_speed_limit=0.1))
+
+
+def test_cli_envelope_reports_the_design_requirement(tmp_path):
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    f = tmp_path / "p.toml"
+    f.write_text(
+        '[bounds]\nlambda_max = 5.0\nlambda_min = 5.0\nphi = 0.0\n'
+        '[environment]\nnormal = [0, 0, 1]\npoint = [0, 0, 0]\nstiffness = 1e4\n'
+        '[task]\nposition = [0, 0, 0.01]\nforce = 10.0\n'
+        '[simulation]\nduration = 1.5\nsample_period = 0.001\nstart_offset = 0.02\n'
+        '[design]\nmax_force = 25.0\napproach_speed = 0.5\n'
+    )
+    r = CliRunner().invoke(app, ["envelope", str(f), "--kp", "2000", "--kd", "150", "--kf", "0.5",
+                                 "--ki", "5", "--no-confirm", "-q"])
+    assert r.exit_code == 0, r.output
+    assert "design requirement" in r.output
+    assert "NOT met (peak <= 25 N, up to 0.5 m/s)" in r.output

@@ -95,6 +95,13 @@ def register(app: typer.Typer) -> None:
             rows.append((f"nonlinear run at {c.speed:.4g} m/s",
                          f"peak {c.peak_force:.4g} N, {c.contact_losses} contact loss(es); "
                          f"{'agrees' if c.agrees else 'DISAGREES'} with the analysis"))
+        req = env.requirement
+        if req is not None:
+            want = [f"peak <= {req.max_force:g} N" if req.max_force is not None else "",
+                    f"up to {req.approach_speed:g} m/s" if req.approach_speed is not None else ""]
+            rows.append(("design requirement", f"{'met' if req.met else 'NOT met'} "
+                         f"({', '.join(w for w in want if w) or 'a bounce-free approach'})"
+                         + (f"; narrowed {', '.join(req.changed_limits)}" if req.changed_limits else "")))
         width = max(len(r[0]) for r in rows)
         lines = [f"{n.ljust(width)}  {v}" for n, v in rows]
         lines.append(env.summary())
