@@ -16,7 +16,7 @@ __all__ = ["app", "main"]
 
 #: Command modules, in the order their commands appear in ``--help``.
 COMMAND_MODULES = (
-    "derive", "check", "tune", "repair", "bounds", "simulate", "campaign", "report", "validate",
+    "derive", "check", "tune", "repair", "bounds", "simulate", "envelope", "campaign", "report", "validate",
 )
 
 app = typer.Typer(
