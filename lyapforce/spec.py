@@ -841,6 +841,7 @@ class Kind(enum.Enum):
     """The type a problem-file field must have (exact: a bool or a quoted number is refused)."""
 
     NUMBER = "a number"
+    INTEGER = "a whole number without a decimal point, e.g. 2"
     TEXT = "text in quotes"
     VEC3 = "a list of three numbers [x, y, z]"
     NAMES = 'a list of names, e.g. ["j1", "j2"]'
@@ -853,6 +854,7 @@ class Kind(enum.Enum):
 _KIND_OF_ANNOTATION = {
     "float": Kind.NUMBER,
     "float | None": Kind.NUMBER,
+    "int": Kind.INTEGER,
     "str": Kind.TEXT,
     "str | None": Kind.TEXT,
     "Vec3": Kind.VEC3,
@@ -989,6 +991,12 @@ def _check_kind(where: str, kind: Kind, value: Any) -> Any:
     """``value`` if it has exactly the type ``kind`` (numbers also range-checked), else SpecError."""
     if kind is Kind.NUMBER:
         return _finite(where, value)
+    if kind is Kind.INTEGER:
+        if isinstance(value, bool) or not isinstance(value, int):
+            got = f"the text {value!r}" if isinstance(value, str) else f"{type(value).__name__} {value!r}"
+            raise SpecError(where, f"expected {Kind.INTEGER.value}, got {got}.")
+        _finite(where, value)
+        return value
     if kind is Kind.TEXT:
         return _text(where, value)
     if kind is Kind.VEC3:
@@ -1157,6 +1165,8 @@ def problem_json_schema() -> dict[str, Any]:
     def of_kind(kind: Kind) -> dict[str, Any]:
         if kind is Kind.NUMBER:
             return dict(number)
+        if kind is Kind.INTEGER:
+            return {"type": "integer", "minimum": -MAGNITUDE_MAX, "maximum": MAGNITUDE_MAX}
         if kind is Kind.TEXT:
             return {"type": "string"}
         if kind is Kind.VEC3:

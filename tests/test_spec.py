@@ -92,3 +92,37 @@ def test_default_problem_is_shipped_and_copied_in_examples():
 @pytest.mark.parametrize("path", sorted((ROOT / "examples").glob("*.toml")), ids=lambda p: p.name)
 def test_examples_load(path):
     load_problem(path)
+
+
+# The [sensor] and [controller] tables go through the same strict loader as every other table.
+@pytest.mark.parametrize(
+    ("body", "field", "what"),
+    [
+        ('[sensor]\ncutoff_hz = "50"\n', "sensor.cutoff_hz", "expected a number"),
+        ("[sensor]\nfilter_order = 2.0\n", "sensor.filter_order", "whole number"),
+        ("[sensor]\nfilter_order = true\n", "sensor.filter_order", "whole number"),
+        ("[sensor]\ndelay_samples = -1\n", "sensor.delay_samples", ">= 0"),
+        ('[controller]\nintegral = "bogus"\n', "controller.integral", "always, in_contact, clamped"),
+        ("[controller]\nintegral = 1\n", "controller.integral", "text"),
+    ],
+    ids=["quoted-cutoff", "float-order", "bool-order", "negative-delay", "bad-variant", "number-variant"],
+)
+def test_sensor_and_controller_tables_are_strict(tmp_path, body, field, what) -> None:
+    from lyapforce.spec import load_problem
+
+    path = tmp_path / "p.toml"
+    path.write_text('name = "x"\n[bounds]\nlambda_max = 10.0\nphi = 1.0\n' + body, encoding="utf-8")
+    with pytest.raises(SpecError, match=field) as err:
+        load_problem(path)
+    assert what in str(err.value)
+
+
+def test_integer_fields_accept_whole_numbers(tmp_path) -> None:
+    from lyapforce.spec import load_problem
+
+    path = tmp_path / "p.toml"
+    path.write_text('name = "x"\n[bounds]\nlambda_max = 10.0\nphi = 1.0\n[simulation]\nsample_period = 0.001\n'
+                    "[sensor]\nfilter_order = 2\ncutoff_hz = 50.0\ndelay_samples = 3\n", encoding="utf-8")
+    p = load_problem(path)
+    assert (p.sensor.filter_order, p.sensor.delay_samples) == (2, 3)
+    assert isinstance(p.sensor.delay_samples, int)
