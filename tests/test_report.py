@@ -621,3 +621,109 @@ def test_certificate_and_simulation_sections_state_their_scope(html: str, job: J
     assert f"Scope: {job.scope.describe()}" in cert
     sims = text[text.index("7. Simulations"):text.index("8. Certified region")]
     assert "Scope: observed in simulation of particular runs, not a proof" in sims
+
+
+# --------------------------------------------------------------------------- math as a reader sees it
+@pytest.fixture(scope="module")
+def derived_job(job: JobResult) -> JobResult:
+    """The synthetic job with the real derivation's errata table (sympy, about 2 s once)."""
+    from lyapforce.job import _derivation_stage
+
+    return dataclasses.replace(job, derivation=_derivation_stage())
+
+
+@pytest.fixture(scope="module")
+def derived_reports(derived_job: JobResult) -> tuple[str, str]:
+    """(PDF text, HTML) of the job with the real derivation."""
+    from lyapforce.report.figures import report_figures
+
+    figs = report_figures(derived_job)
+    return _pdf_text(render_pdf(derived_job, figures=figs)), render_html(derived_job, figures=figs)
+
+
+#: Code notation that must never reach a reader of either report.
+RAW_NOTATION = ("**", "^T", "sdot_", "Vdot", "n^T(")
+
+
+@pytest.mark.parametrize("fmt_name", ["pdf", "html"])
+def test_reports_show_math_not_code(derived_reports: tuple[str, str], fmt_name: str):
+    pdf_text, html = derived_reports
+    text = pdf_text if fmt_name == "pdf" else _flat_html_text(html)
+    found = {raw: text[max(0, text.find(raw) - 40):text.find(raw) + 20] for raw in RAW_NOTATION if raw in text}
+    assert not found, found
+
+
+def test_pdf_errata_table_is_typeset(derived_reports: tuple[str, str], derived_job: JobResult):
+    """The errata table's formulas are typst math (italic math letters, ⊗, ≤), not plain text."""
+    text = derived_reports[0]
+    start = text.index("The printed equations against the derivation")
+    table = text[start:text.index("Gains, ρ window and margins", start)]
+    for eq in derived_job.derivation.equations:
+        assert f"({eq.eq})" in table
+    # Mathematical italic ρ, λ, k (U+1D70C, U+1D706, U+1D458): letters set in math mode.
+    for symbol in ("𝜌", "𝜆", "𝑘", "⊗", "≤"):
+        assert symbol in table, symbol
+    assert "rho" not in table and "lambda_M" not in table and "xdot" not in table
+
+
+def test_every_derivation_formula_converts_to_typst(derived_job: JobResult):
+    """Each printed and derived LaTeX of the errata table converts and typesets (typst compiles it)."""
+    import typst
+
+    from lyapforce.report.math import to_typst
+
+    forms = [t for e in derived_job.derivation.equations for t in (e.printed_latex, e.derived_latex) if t]
+    assert len(forms) >= 2 * len(derived_job.derivation.equations) - 2
+    source = b'#for s in json(bytes(sys.inputs.data)) [#math.equation(eval(s, mode: "math")) \\ ]\n'
+    pdf = typst.compile(source, format="pdf", sys_inputs={"data": json.dumps([to_typst(t) for t in forms])})
+    assert "𝜌" in _pdf_text(pdf)
+
+
+@pytest.mark.parametrize(
+    ("latex", "typst_math"),
+    [
+        (r"k_P > \rho^{2} \lambda_M", "k _(P) > rho ^(2) lambda _(M)"),
+        (r"\tfrac12 \dot V", "frac( 1 , 2 ) dot( V )"),
+        (r"\frac{\rho \Phi}{2} \le \infty", "frac( rho Phi , 2 ) <= infinity"),
+        (r"\begin{pmatrix} a & b \\ c & d \end{pmatrix}", 'mat(delim: "(", a, b; c, d)'),
+        (r"\text{diag}(0, 1/k)", '"diag" (0\\, 1 \\/ k )'),
+        (r'\text{a"b\#c}', r'"a\"b\\#c"'),
+    ],
+    ids=["scripts", "tfrac-digits", "frac", "matrix", "text-comma-slash", "text-quoted"],
+)
+def test_to_typst(latex: str, typst_math: str):
+    from lyapforce.report.math import to_typst
+
+    assert re.sub(r"\s+", "", to_typst(latex)) == re.sub(r"\s+", "", typst_math)
+
+
+@pytest.mark.parametrize("latex", [r"\input{x}", r"\frac{a", "a # b", r"\begin{align} a \end{align}"],
+                         ids=["unknown-command", "unbalanced", "hash", "environment"])
+def test_to_typst_refuses_what_it_does_not_know(latex: str):
+    from lyapforce.report.math import MathConversionError, to_typst
+
+    with pytest.raises(MathConversionError):
+        to_typst(latex)
+
+
+@pytest.mark.parametrize(
+    ("text", "shown"),
+    [
+        ("prints s_n^2; the derivation gives sdot_n^2 = (n^T e)^2", "prints sₙ²; the derivation gives ṡₙ² = (nᵀ e)²"),
+        ("f = 0 when n^T(x - x0) < 0", "f = 0 when nᵀ(x − x₀) < 0"),
+        ("Schur complement of Q38 (Vdot <= 0)", "Schur complement of Q38 (dV/dt ≤ 0)"),
+        ("k_D - rho*lambda_M > k_D**2*rho/(4*k_P)", "k_D − ρ λ_M > k_D² ρ/(4 k_P)"),
+    ],
+    ids=["sdot", "normal-gap", "vdot", "sympy-str"],
+)
+def test_prose(text: str, shown: str):
+    from lyapforce.report.math import prose
+
+    assert prose(text) == shown
+
+
+def test_html_vdot_has_a_real_accent(html: str):
+    """V̇ is MathML <mover> (a dot accent over V), not V followed by an invisible combining dot."""
+    assert "\u0307" not in html
+    sentence = html[html.index("With the bounds (28) and (37)"):html.index("hold when the following")]
+    assert re.search(r"<mover><mrow><mi>V</mi></mrow><mo>&#x002D9;</mo></mover>", sentence)

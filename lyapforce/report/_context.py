@@ -14,6 +14,7 @@ import numpy as np
 from ..job import Beyond, JobResult, Run
 from ..status import SIMULATED
 from ._format import fmt, fmt_interval, fmt_vec
+from .math import MathConversionError, prose, to_typst
 from .wording import (
     CAMPAIGN_METRICS,
     CONTROLLER,
@@ -261,8 +262,18 @@ def _beyond(job: JobResult) -> dict[str, Any] | None:
         "sampled": sampled,
         "share": f"{fmt(100.0 * rc.certified_share, 3)} %",
         "share_linear": f"{fmt(100.0 * rc.certified_linear_share, 3)} %",
-        "notes": list(b.notes),
+        "notes": [prose(n) for n in b.notes],
     }
+
+
+def _typst_or_empty(latex: str) -> str:
+    """Typst math for the PDF, or ``""`` (the template then prints the plain-text form)."""
+    if not latex:
+        return ""
+    try:
+        return to_typst(latex)
+    except MathConversionError:
+        return ""
 
 
 def _scaled_min(cert: Any, name: str) -> float | None:
@@ -341,12 +352,14 @@ def build_context(job: JobResult) -> dict[str, Any]:
                     "eq": e.eq,
                     "agrees": e.agrees,
                     "verdict": "agrees" if e.agrees else "ERRATUM",
-                    "printed": e.printed,
-                    "derived": e.derived,
+                    "printed": prose(e.printed),
+                    "derived": prose(e.derived),
                     "printed_latex": e.printed_latex,
                     "derived_latex": e.derived_latex,
-                    "note": e.note,
-                    "assumption": e.assumption,
+                    "printed_typst": _typst_or_empty(e.printed_latex),
+                    "derived_typst": _typst_or_empty(e.derived_latex),
+                    "note": prose(e.note),
+                    "assumption": prose(e.assumption),
                 }
                 for e in job.derivation.equations
             ],
@@ -404,5 +417,5 @@ def build_context(job: JobResult) -> dict[str, Any]:
         "versions": [{"name": _PACKAGE_LABEL.get(n, n), "version": v} for n, v in job.versions],
         "timings": [{"stage": s, "seconds": fmt(t, 3)} for s, t in job.timings],
         "total_seconds": fmt(sum(t for _, t in job.timings), 3),
-        "notes": list(job.notes),
+        "notes": [prose(n) for n in job.notes],
     }

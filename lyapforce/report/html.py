@@ -87,6 +87,8 @@ def render_html(job: JobResult, *, figures: list[dict[str, str]] | None = None) 
         c=ctx,
         version=__version__,
         eq={k: to_mathml(v, display=True) for k, v in EQUATIONS.items()},
+        # V with a real dot accent (MathML <mover>): a combining dot is invisible in Chromium.
+        vdot=to_mathml(r"\dot{V}"),
         derived_conditions=conditions,
         errata=errata,
         run_figures=run_figs,

@@ -1,18 +1,26 @@
-"""LaTeX → MathML for the HTML report (latex2mathml), and the fixed equations a report shows.
+"""Math as a reader sees it: LaTeX → MathML (HTML), LaTeX → typst math (PDF), and prose.
 
-The LaTeX strings here are lyapforce's own, never user input. Strings that come from the
-symbolic module (sympy's LaTeX printer) go through :func:`to_mathml` too; anything that
-fails to convert is shown as escaped text instead.
+The LaTeX strings here are lyapforce's own, never user input: the fixed equations below, the
+paper's print (:mod:`lyapforce.paper`) and the derivation's forms (:mod:`lyapforce.symbolic`,
+sympy's LaTeX printer). They reach the HTML through :func:`to_mathml` (latex2mathml) and the
+PDF through :func:`to_typst` (a converter restricted to the LaTeX these sources emit, whose
+output is typst *math* built only from the tokens it recognises). Anything that fails to
+convert is shown as escaped text instead. The derivation's plain-text notes
+(``sdot_n^2``, ``n^T(x - x0)``) go through :func:`prose`, which writes them with Unicode
+symbols (ṡₙ², nᵀ(x − x₀); V̇ as dV/dt, because a combining dot is invisible in some browsers).
 """
 
 from __future__ import annotations
 
+import re
 from functools import lru_cache
 from xml.etree import ElementTree
 
 from markupsafe import Markup
 
-__all__ = ["to_mathml", "EQUATIONS"]
+from ..errors import LyapforceError
+
+__all__ = ["to_mathml", "to_typst", "prose", "MathConversionError", "EQUATIONS"]
 
 #: Fixed equations of the paper, keyed by equation number (LaTeX), as lyapforce derived them.
 EQUATIONS: dict[str, str] = {
@@ -103,3 +111,271 @@ def to_mathml(latex: str, *, display: bool = False) -> Markup:
     if not out or not _is_clean_mathml(out):
         return Markup("<code>{}</code>").format(latex)
     return Markup(out)
+
+
+# --------------------------------------------------------------------------- LaTeX → typst math
+class MathConversionError(LyapforceError, ValueError):
+    """LaTeX that :func:`to_typst` does not know (the caller shows the text instead)."""
+
+
+#: LaTeX commands that are a typst math symbol (or nothing).
+_SYMBOLS: dict[str, str] = {
+    **{g: g for g in (
+        "alpha beta gamma delta epsilon zeta eta theta iota kappa lambda mu nu xi pi rho sigma "
+        "tau upsilon phi chi psi omega Gamma Delta Theta Lambda Xi Pi Sigma Upsilon Phi Psi Omega"
+    ).split()},
+    "varepsilon": "epsilon.alt", "varphi": "phi.alt", "vartheta": "theta.alt",
+    "le": "<=", "leq": "<=", "ge": ">=", "geq": ">=", "neq": "!=", "ne": "!=", "lt": "<", "gt": ">",
+    "otimes": "times.o", "times": "times", "cdot": "dot.op", "succ": "succ", "succeq": "succ.eq",
+    "prec": "prec", "preceq": "prec.eq", "infty": "infinity", "partial": "partial", "sum": "sum",
+    "int": "integral", "dots": "dots", "ldots": "dots", "cdots": "dots.c", "quad": "quad",
+    "qquad": "wide", "in": "in", "to": "->", "mid": "|", "approx": "approx", "sim": "tilde.op",
+    "pm": "plus.minus", "min": "min", "max": "max", "det": "det", "log": "log", "exp": "exp",
+    "sqrt": "sqrt", "|": "‖", ",": "thin", ";": "med", ":": "med", " ": "space", "!": "",
+    "{": "\\{", "}": "\\}", "textstyle": "", "displaystyle": "", "left": "", "right": "",
+    "lbrace": "\\{", "rbrace": "\\}", "Vert": "‖", "lVert": "‖", "rVert": "‖",
+}
+#: LaTeX accents and fonts taking one argument, and the typst function they become.
+_UNARY = {"dot": "dot", "ddot": "dot.double", "hat": "hat", "bar": "overline",
+          "overline": "overline", "tilde": "tilde", "vec": "arrow", "mathbf": "bold",
+          "boldsymbol": "bold", "sqrt": "sqrt", "mathcal": "cal"}
+_TEXT = {"text", "mathrm", "operatorname", "textrm", "mathit"}
+_FRACTIONS = {"frac", "tfrac", "dfrac"}
+_MATRICES = {"pmatrix": '"("', "bmatrix": '"["', "matrix": "#none", "vmatrix": '"|"'}
+#: Characters copied from LaTeX into typst math as they are (anything else is refused).
+_PLAIN = frozenset("+-=<>()[]|'.!*")
+_TOKEN = re.compile(r"\\([A-Za-z]+|.)|([A-Za-z])|([0-9]+(?:\.[0-9]+)?)|(\s+)|(.)", re.DOTALL)
+
+
+def _tokens(latex: str) -> list[tuple[str, str]]:
+    out = []
+    for m in _TOKEN.finditer(latex):
+        cmd, letter, number, space, other = m.groups()
+        if cmd is not None:
+            out.append(("cmd", cmd))
+        elif letter is not None:
+            out.append(("atom", letter))
+        elif number is not None:
+            out.append(("atom", number))
+        elif space is not None:
+            out.append(("space", " "))
+        else:
+            out.append(("char", other))
+    return out
+
+
+class _TypstMath:
+    """Recursive-descent reader of a LaTeX token list, writing typst math."""
+
+    def __init__(self, latex: str) -> None:
+        self.toks = _tokens(latex)
+        self.i = 0
+
+    def peek(self) -> tuple[str, str] | None:
+        return self.toks[self.i] if self.i < len(self.toks) else None
+
+    def take(self) -> tuple[str, str]:
+        tok = self.peek()
+        if tok is None:
+            raise MathConversionError("unexpected end of the LaTeX")
+        self.i += 1
+        return tok
+
+    def skip_space(self) -> None:
+        while self.peek() is not None and self.peek()[0] == "space":
+            self.i += 1
+
+    def group(self) -> str:
+        """One argument: a ``{…}`` group or a single token."""
+        self.skip_space()
+        kind, val = self.peek() or ("", "")
+        if (kind, val) == ("char", "{"):
+            self.i += 1
+            return self.seq(stop="}")
+        if kind == "atom" and len(val) > 1 and val.isdigit():
+            # ``\tfrac12``: an argument without braces is one character, not a number.
+            self.toks[self.i] = ("atom", val[1:])
+            return f" {val[0]} "
+        return self.seq(single=True)
+
+    def raw_group(self) -> str:
+        """The literal text of a ``{…}`` group (for ``\\text`` and environment names)."""
+        self.skip_space()
+        if self.take() != ("char", "{"):
+            raise MathConversionError("expected '{'")
+        depth, parts = 1, []
+        while True:
+            kind, val = self.take()
+            if (kind, val) == ("char", "{"):
+                depth += 1
+            elif (kind, val) == ("char", "}"):
+                depth -= 1
+                if depth == 0:
+                    return "".join(parts)
+            parts.append("\\" + val if kind == "cmd" else val)
+
+    def matrix(self, env: str) -> str:
+        rows: list[list[str]] = [[]]
+        while True:
+            cell = self.seq(stop_cell=True)
+            kind, val = self.take()
+            rows[-1].append(cell.strip() or '""')
+            if kind == "cmd" and val == "\\":
+                rows.append([])
+            elif kind == "cmd" and val == "end":
+                if self.raw_group() != env:
+                    raise MathConversionError(f"unbalanced environment {env}")
+                break
+        if rows[-1] == ['""'] and len(rows) > 1:
+            rows.pop()
+        width = max(len(r) for r in rows)
+        body = "; ".join(", ".join(r + ['""'] * (width - len(r))) for r in rows)
+        return f"mat(delim: {_MATRICES[env]}, {body})"
+
+    def seq(self, *, stop: str = "", single: bool = False, stop_cell: bool = False) -> str:
+        out: list[str] = []
+        while True:
+            tok = self.peek()
+            if tok is None:
+                if stop:
+                    raise MathConversionError(f"missing '{stop}'")
+                break
+            kind, val = tok
+            if stop and (kind, val) == ("char", stop):
+                self.i += 1
+                break
+            if stop_cell and ((kind, val) == ("char", "&") or (kind == "cmd" and val in ("\\", "end"))):
+                break
+            self.i += 1
+            if kind == "space":
+                if not single:
+                    out.append(" ")
+                continue
+            if kind == "char" and val in "^_":
+                arg = self.group()
+                out.append(f"{val}({arg})")
+                continue
+            out.append(self.piece(kind, val))
+            if single:
+                break
+        return "".join(out)
+
+    def piece(self, kind: str, val: str) -> str:
+        if kind == "atom":
+            return f" {val} "
+        if kind == "char":
+            if val == "{":
+                return " " + self.seq(stop="}") + " "
+            if val == "/":
+                return "\\/"
+            if val == ",":
+                return "\\, "
+            if val == "~":
+                return " "
+            if val in _PLAIN:
+                return f" {val} " if val not in "()[]'" else val
+            raise MathConversionError(f"character {val!r} is not supported")
+        if val in _FRACTIONS:
+            num, den = self.group(), self.group()
+            return f" frac({num}, {den}) "
+        if val in _UNARY:
+            return f" {_UNARY[val]}({self.group()}) "
+        if val in _TEXT:
+            text = self.raw_group().replace("\\", "\\\\").replace('"', '\\"')
+            return f' "{text}" '
+        if val == "begin":
+            env = self.raw_group()
+            if env not in _MATRICES:
+                raise MathConversionError(f"environment {env} is not supported")
+            return " " + self.matrix(env) + " "
+        if val in _SYMBOLS:
+            return f" {_SYMBOLS[val]} "
+        raise MathConversionError(f"command \\{val} is not supported")
+
+
+@lru_cache(maxsize=512)
+def to_typst(latex: str) -> str:
+    """Convert LaTeX to typst math (the body of ``$ … $``), for the PDF report.
+
+    Only the LaTeX that lyapforce's sources emit is understood: Greek letters, relations,
+    ``\\frac``, ``\\sqrt``, accents (``\\dot``, ``\\ddot``), ``\\mathbf``, ``\\text``,
+    sub- and superscripts, ``pmatrix``/``bmatrix`` and the usual operators. The result is made
+    of those tokens only (letters and numbers as atoms, text as quoted typst strings, and the
+    constant ``#none`` of an undelimited matrix), so it holds no other typst code; the
+    template evaluates it in math mode.
+
+    Parameters
+    ----------
+    latex : str
+        LaTeX math (lyapforce's own, the paper's print or sympy's printer output).
+
+    Returns
+    -------
+    str
+        Typst math markup.
+
+    Raises
+    ------
+    MathConversionError
+        On a command, environment or character the converter does not know.
+    """
+    body = _TypstMath(latex).seq()
+    return re.sub(r"\s+", " ", body).strip()
+
+
+# --------------------------------------------------------------------------- prose
+#: Plain-text notation of the derivation (lyapforce.symbolic) and how a reader sees it.
+_PROSE: tuple[tuple[str, str], ...] = (
+    (r"\bVdot\b", "dV/dt"),
+    (r"\bsdot_n\b", "ṡₙ"),
+    (r"\bxdot\b", "ẋ"),
+    (r"\bzdot\b", "ż"),
+    (r"\bedot\b", "ė"),
+    (r"\bwdot\b", "ẇ"),
+    (r"\bBdot\b", "Ḃ"),
+    (r"\bPdot\b", "Ṗ"),
+    (r"\bs_n\b", "sₙ"),
+    (r"\bf_dn\b", "f_dn"),
+    (r"\bx_inf\b", "x∞"),
+    (r"\bx0\b", "x₀"),
+    (r"\bx_d\b", "x_d"),
+    (r"\blambda_M\b", "λ_M"),
+    (r"\blambda_m\b", "λ_m"),
+    (r"\blambda\b", "λ"),
+    (r"\brho\b", "ρ"),
+    (r"\bPhi\b", "Φ"),
+    (r"\bepsilon_i\b", "εᵢ"),
+    (r"\bomega\b", "ω"),
+    (r"\|\|([^|]+)\|\|", r"‖\1‖"),
+    (r"\bint_0\^t\b", "∫₀ᵗ"),
+    (r"\^T\b", "ᵀ"),
+    (r"\^-1\b", "⁻¹"),
+    (r"\^2\b", "²"),
+    (r"\*\*2\b", "²"),
+    (r"\s*\*\s*", " "),
+    (r"\s+-\s+", " − "),
+    (r"<=", "≤"),
+    (r">=", "≥"),
+)
+
+
+@lru_cache(maxsize=512)
+def prose(text: str) -> str:
+    """Write the derivation's plain-text notation with Unicode symbols, for a reader.
+
+    ``sdot_n^2`` becomes ``ṡₙ²``, ``n^T(x - x0)`` becomes ``nᵀ(x − x₀)``, ``rho`` ``ρ``;
+    ``Vdot`` becomes ``dV/dt`` (a combining dot over V is invisible in some browsers, and V
+    has no precomposed dotted form). The result is plain text: callers still escape it.
+
+    Parameters
+    ----------
+    text : str
+        A note of :class:`lyapforce.symbolic.EquationCheck` or another plain-text sentence.
+
+    Returns
+    -------
+    str
+    """
+    for pattern, repl in _PROSE:
+        text = re.sub(pattern, repl, text)
+    return text

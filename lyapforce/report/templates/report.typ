@@ -5,6 +5,11 @@
 #let fig(id) = image(bytes(sys.inputs.at("fig_" + id)), format: "svg", width: 100%)
 // Header cells of a table, in bold.
 #let th(..cells) = cells.pos().map(c => strong(c))
+// Typst math written by lyapforce.report.math.to_typst from lyapforce's own LaTeX (the paper's
+// print and the derivation), never from user input; user strings are only ever shown as text.
+#let m(s) = math.equation(eval(s, mode: "math"))
+// A formula of the errata table: typeset when it converted, else its plain-text form.
+#let form(t, plain) = if t != "" { m(t) } else { plain }
 
 #set document(title: "Stability report: " + d.name, author: "lyapforce " + d.version)
 #set page(
@@ -133,7 +138,7 @@ The bound of $-dot(V)$ in (38) for the $(dot(x), e)$ block:
   ..d.derivation.equations.map(e => (
     [(#e.eq)],
     if e.agrees { e.verdict } else { text(fill: rgb("#a31515"), weight: "bold", e.verdict) },
-    [#text(fill: luma(100))[printed:] #raw(e.printed) \ #text(fill: luma(100))[derived:] #raw(e.derived)],
+    [#text(fill: luma(100))[printed:] #form(e.printed_typst, e.printed) \ #text(fill: luma(100))[derived:] #form(e.derived_typst, e.derived)],
     if e.assumption == "" [#e.note] else [#e.note \ #text(fill: luma(100))[assumption: #e.assumption]],
   )).flatten(),
 )
