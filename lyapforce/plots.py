@@ -30,6 +30,7 @@ __all__ = [
     "plot_simulation",
     "plot_campaign",
     "plot_certified_region",
+    "NORMAL_ERROR_LABEL",
 ]
 
 #: File suffixes :func:`save_figure` accepts.
@@ -171,6 +172,10 @@ def trace_of(result: Any, points: int | None = None) -> Trace:
     )
 
 
+#: The normal-error axis of every simulation figure: the sign is stated (positive: beyond x∞,
+#: deeper into the surface, the sign of the penetration nᵀ(x − x0)).
+NORMAL_ERROR_LABEL = "normal error\n$n^T(x - x_\\infty)$ (mm)"
+
 _CONTROLLER_LABEL = {"paper": "paper law (16)", "full": "full compensation (9)+(11)"}
 _COLORS = {"paper": "#1f5fa8", "full": "#d1731a"}
 
@@ -236,7 +241,7 @@ def simulation_figure(traces: Sequence[Trace], *, title: str = "") -> Figure:
     if fd is not None:
         ax_f.axhline(fd, color="0.3", ls="--", lw=0.9, label="$f_{dn}$")
     ax_f.set_ylabel("normal force (N)")
-    ax_n.set_ylabel("$n^T(x - x_\\infty)$ (mm)")
+    ax_n.set_ylabel(NORMAL_ERROR_LABEL)
     ax_t.set_ylabel("tangential\nerror (mm)")
     ax_v.set_ylabel("V (J)")
     if not has_v:
@@ -288,12 +293,43 @@ def plot_simulation(result: Any, path: str | Path | None = None, *, title: str |
     return _finish(fig, path)
 
 
-def plot_campaign(result: Any, path: str | Path | None = None) -> Figure:
+def _log_axis_ticks(axis: Any, lo: float, hi: float) -> None:
+    """Three to six labelled ticks on a log axis spanning ``[lo, hi]``, whatever its range.
+
+    Matplotlib labels the minor ticks of a log axis that spans less than a decade, and those
+    labels collide. Here the ticks are chosen once: powers of ten when there are at least three,
+    else 1-2-5 per decade, else evenly spaced round numbers; minor ticks carry no labels.
+    """
+    from matplotlib.ticker import FixedLocator, FuncFormatter, MaxNLocator, NullFormatter
+
+    def label(x: float, _pos: int) -> str:
+        e = int(np.floor(np.log10(x) + 1e-9))
+        m = x / 10.0**e
+        if -2 <= e <= 3:
+            return f"{x:g}"
+        return f"$10^{{{e}}}$" if abs(m - 1.0) < 1e-6 else f"${m:.2g}\\times10^{{{e}}}$"
+
+    decades = np.arange(np.floor(np.log10(lo)), np.ceil(np.log10(hi)) + 1)
+    ticks: list[float] = []
+    for subs in ((1.0,), (1.0, 2.0, 5.0)):
+        cand = [m * 10.0**e for e in decades for m in subs]
+        ticks = [t for t in cand if lo <= t <= hi]
+        if 3 <= len(ticks) <= 7:
+            break
+    if not 3 <= len(ticks) <= 7:
+        ticks = [t for t in MaxNLocator(nbins=4, steps=[1, 2, 5, 10]).tick_values(lo, hi) if lo <= t <= hi and t > 0]
+    axis.set_major_locator(FixedLocator(ticks))
+    axis.set_major_formatter(FuncFormatter(label))
+    axis.set_minor_formatter(NullFormatter())
+
+
+def plot_campaign(result: Any, path: str | Path | None = None, *, force_desired: float | None = None) -> Figure:
     """Outcomes of a campaign (:class:`lyapforce.campaign.CampaignResult`).
 
-    Left: final distance to the predicted equilibrium (12) against the run's stiffness
-    (log-log), successes and failures marked, with the success threshold. Right: force
-    settling time against the plane tilt.
+    Left: peak normal contact force of each run against the run's stiffness (log k), successes
+    and failures marked, with the desired force when given. Right: force settling time against
+    the plane tilt. (The final distance to x∞ is not shown: for a converged run it is integrator
+    noise, about 1e-14 m.)
 
     Parameters
     ----------
@@ -301,32 +337,39 @@ def plot_campaign(result: Any, path: str | Path | None = None) -> Figure:
         The campaign.
     path : str or Path, optional
         Also save the figure there (``.png`` or ``.svg``).
+    force_desired : float, optional
+        f_dn, N, drawn as a dashed line (the peak force's reference).
 
     Returns
     -------
     Figure
     """
-    from . import tolerances as tol
-
     runs = [r for r in result.runs if r.metrics is not None]
     k = np.array([r.sample.stiffness for r in runs])
-    d = np.array([max(r.metrics.distance_to_equilibrium, 1e-16) for r in runs])
+    peak = np.array([r.metrics.peak_force for r in runs])
     ok = np.array([r.success for r in runs], dtype=bool)
     tilt = np.array([r.sample.tilt_deg for r in runs])
     ts = np.array([np.nan if r.metrics.settling_time is None else r.metrics.settling_time for r in runs])
     fig = Figure(figsize=(9.0, 3.8), layout="constrained")
     a1, a2 = fig.subplots(1, 2)
     if runs:
-        a1.loglog(k[ok], d[ok], "o", color="C2", label="success")
-        a1.loglog(k[~ok], d[~ok], "x", color="C3", label="failure")
+        a1.plot(k[ok], peak[ok], "o", color="C2", label="success")
+        a1.plot(k[~ok], peak[~ok], "x", color="C3", label="failure")
         a2.plot(tilt[ok], ts[ok], "o", color="C2")
         a2.plot(tilt[~ok], ts[~ok], "x", color="C3")
-    a1.axhline(tol.FINAL_POSITION_ATOL, color="0.5", ls="--", lw=1.0, label="FINAL_POSITION_ATOL")
+    if force_desired is not None:
+        a1.axhline(force_desired, color="0.4", ls="--", lw=1.0, label="desired force $f_{dn}$")
+    a1.set_xscale("log")
+    if runs:
+        _log_axis_ticks(a1.xaxis, *a1.get_xlim())
+    a1.set_ylim(bottom=0.0)
     a1.set_xlabel("stiffness k, N/m")
-    a1.set_ylabel("final $||x - x_\\infty||$, m")
+    a1.set_ylabel("peak contact force, N")
     a1.legend(loc="best", fontsize="small")
     a2.set_xlabel("plane tilt, deg")
     a2.set_ylabel("force settling time, s")
+    for ax in (a1, a2):
+        ax.grid(True, lw=0.4, alpha=0.6)
     sm = result.summary
     fig.suptitle(f"campaign of {sm.runs} runs ({result.scenario}, {result.controller}): "
                  f"success rate {100 * sm.success_rate:.1f}%", fontsize="medium")

@@ -20,10 +20,10 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from ..job import JobResult, RegionGrid, Run  # noqa: E402
+from ..linear import RegionComparison  # noqa: E402
 from ..plots import simulation_figure  # noqa: E402
 
 __all__ = ["runs_figure", "region_figure", "to_svg", "report_figures"]
-
 
 
 def to_svg(fig: Figure, name: str) -> str:
@@ -65,13 +65,23 @@ def runs_figure(runs: Sequence[Run], *, title: str = "") -> Figure:
     return simulation_figure([run.trace for run in runs], title=title)
 
 
-def region_figure(region: RegionGrid) -> Figure:
-    """The certified region in the (k_P, k_D) plane with the limits box and the chosen gains.
+#: Colours of the region figure: the exact stable set, the certified set, its boundary.
+_STABLE_FILL, _STABLE_EDGE = "#dbe7f5", "#1f5fa8"
+_CERT_FILL, _CERT_EDGE = "#9fd39a", "#2e7d32"
+
+
+def region_figure(region: RegionGrid, comparison: RegionComparison | None = None) -> Figure:
+    """The certified region in the (k_P, k_D) plane, inside the exact stable set when given,
+    with the limits box and the chosen gains.
 
     Parameters
     ----------
     region : RegionGrid
-        Grid computed by the job.
+        Grid computed by the job (the (41)–(43) certified set).
+    comparison : RegionComparison, optional
+        :func:`lyapforce.linear.region_comparison` on the same grid: its exact (Routh–Hurwitz)
+        stable set of the linearised loop is filled and outlined under the certified set, so
+        the share the report quotes can be seen.
 
     Returns
     -------
@@ -81,8 +91,15 @@ def region_figure(region: RegionGrid) -> Figure:
     ax = fig.subplots()
     kp, kd = np.asarray(region.kp), np.asarray(region.kd)
     cert = np.asarray(region.certified, dtype=float)
-    ax.contourf(kp, kd, cert, levels=[0.5, 1.5], colors=["#9fd39a"], alpha=0.9)
-    ax.contour(kp, kd, cert, levels=[0.5], colors=["#2e7d32"], linewidths=1.2)
+    stable = None
+    if comparison is not None:
+        stable = np.asarray(comparison.stable, dtype=float)
+        skp, skd = np.asarray(comparison.kp), np.asarray(comparison.kd)
+        ax.contourf(skp, skd, stable, levels=[0.5, 1.5], colors=[_STABLE_FILL])
+        if 0.0 < stable.mean() < 1.0:
+            ax.contour(skp, skd, stable, levels=[0.5], colors=[_STABLE_EDGE], linewidths=1.4)
+    ax.contourf(kp, kd, cert, levels=[0.5, 1.5], colors=[_CERT_FILL], alpha=0.9)
+    ax.contour(kp, kd, cert, levels=[0.5], colors=[_CERT_EDGE], linewidths=1.2)
     robust = region.robustness is not None and region.robustness_min > 1.0
     if robust:
         gamma = np.nan_to_num(np.asarray(region.robustness, dtype=float), nan=0.0)
@@ -105,7 +122,12 @@ def region_figure(region: RegionGrid) -> Figure:
     ax.set_ylabel("$k_D$ (N s/m)")
     ax.grid(True, which="both", lw=0.3, alpha=0.5)
     handles = [
-        matplotlib.patches.Patch(color="#9fd39a", label="certified by (41)–(43)"),
+        *(
+            [matplotlib.patches.Patch(fc=_STABLE_FILL, ec=_STABLE_EDGE,
+                                      label="stable, exact (linearised loop, B = βI)")]
+            if stable is not None else []
+        ),
+        matplotlib.patches.Patch(fc=_CERT_FILL, ec=_CERT_EDGE, label="certified by (41)–(43)"),
         *(
             [matplotlib.lines.Line2D([], [], ls=":", color="#1b5e20", lw=1.4,
                                      label=f"certified with λ_M, Φ × {region.robustness_min:g}")]
@@ -158,5 +180,7 @@ def report_figures(job: JobResult) -> list[dict[str, str]]:
         )
         out.append({"id": sc, "svg": to_svg(runs_figure(runs), sc), "caption": caption})
     if job.region is not None:
-        out.append({"id": "region", "svg": to_svg(region_figure(job.region), "region"), "caption": ""})
+        comparison = None if job.beyond is None else job.beyond.comparison
+        out.append({"id": "region", "svg": to_svg(region_figure(job.region, comparison), "region"),
+                    "caption": ""})
     return out

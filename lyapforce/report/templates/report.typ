@@ -224,7 +224,7 @@ The arm with the designed gains, contact force from the unilateral plane (8). Th
 #if d.region != none [
   #figure(
     box(width: 80%, fig("region")),
-    caption: [Gains $(k_P, k_D)$ certified by (41)–(43) for some $rho$, at $k_F$ = #d.region.kf and $k_I$ = #d.region.ki (grid #d.region.points\; green: at the nominal bounds, dotted line: with $lambda_M$ and $Phi$ both multiplied by $gamma_min$ = #d.region.gamma), with the problem's limits (dashed) and the chosen gains (star: $k_P$ = #d.region.kp, $k_D$ = #d.region.kd).],
+    caption: [Gains $(k_P, k_D)$ certified by (41)–(43) for some $rho$, at $k_F$ = #d.region.kf and $k_I$ = #d.region.ki (grid #d.region.points\; blue: the exact stable set of the linearised loop (Routh–Hurwitz, $B = beta I$) whose share section 9 quotes; green: certified at the nominal bounds, dotted line: with $lambda_M$ and $Phi$ both multiplied by $gamma_min$ = #d.region.gamma), with the problem's limits (dashed) and the chosen gains (star: $k_P$ = #d.region.kp, $k_D$ = #d.region.kd).],
   )
 ] else [The region was not computed.]
 
