@@ -37,6 +37,7 @@ from lyapforce.linear import region_comparison
 from lyapforce.plots import plot_certified_region
 from lyapforce.polytopic import max_decay_rate
 from lyapforce.sampled import max_sample_period
+from lyapforce.status import POLYTOPIC_ISOTROPIC
 from lyapforce.synthesis import OBJECTIVE, repair, tune
 
 
@@ -153,13 +154,17 @@ print(f"certified share of the stable grid: {cmp.certified_share:.1%} "
 
 # %% [markdown]
 # A parameter-dependent quadratic Lyapunov function over the inertia/stiffness polytope,
-# found by an SDP and re-checked in numpy, certifies a decay rate for the tuned gains; the
-# region of attraction expresses the local result as guaranteed initial errors; the largest
-# controller period keeps the sampled-data loop stable.
+# found by an SDP and re-checked in numpy, gives a decay rate α of the *linearised* loop with
+# an isotropic inertia B = βI and a stiffness k, both frozen in time: not a rate for the robot,
+# whose B(x) is neither isotropic nor constant. The region of attraction expresses the
+# theorem's local result as guaranteed initial errors; the largest controller period keeps the
+# sampled-data loop (again linearised, B = βI) stable.
 
 # %%
 cert = max_decay_rate(g, bounds, stiffness)
-print(f"polytopic certificate: certified {cert.certified}, decay rate α = {cert.alpha:.4g} 1/s ({cert.status})")
+print(f"polytopic SDP feasible: {cert.certified} ({cert.status}); decay rate α = {cert.alpha:.4g} 1/s "
+      "of the linearised loop with frozen isotropic B = βI and k (not a rate for the robot)")
+print("scope:", POLYTOPIC_ISOTROPIC.describe())
 roa = region_of_attraction(g, bounds, problem.environment, e_max=0.05, task=problem.task)
 print(f"guaranteed |e(0)| at rest: {1e3 * roa.guaranteed_error:.3g} mm "
       f"(in the plane {1e3 * roa.guaranteed_error_tangential:.3g} mm); |xdot(0)| at zero error: "

@@ -123,4 +123,4 @@ plot_simulation(bad)
 camp = run_campaign(problem, choice.gains, rho=choice.rho, runs=8, workers=2, duration=3.0, show_progress=False)
 print(to_dict(camp.summary))
 # figure: the campaign's runs
-plot_campaign(camp)
+plot_campaign(camp, force_desired=problem.task.force)

@@ -38,6 +38,7 @@ import numpy as np
 from lyapforce import attraction, linear, polytopic, sampled
 from lyapforce.bounds import plant_bounds_for
 from lyapforce.spec import default_problem
+from lyapforce.status import POLYTOPIC_ISOTROPIC
 from lyapforce.synthesis import tune
 
 problem = default_problem()
@@ -115,10 +116,12 @@ fig.tight_layout()
 # %%
 cert = polytopic.polytopic_certificate(gains, bounds, env)
 best = polytopic.max_decay_rate(gains, bounds, env)
-print(f"tuned gains: certified {cert.certified} ({cert.status}, {cert.solve_time_s * 1e3:.1f} ms)")
+print(f"tuned gains: SDP feasible {cert.certified} ({cert.status}, {cert.solve_time_s * 1e3:.1f} ms)")
 print(
-    f"largest certified decay rate α = {best.alpha:.3f} 1/s (slowest pole: {-verdict.max_real_part:.3f} 1/s)"
+    f"decay rate α of the linearised loop with frozen isotropic B = βI and k: {best.alpha:.3f} 1/s "
+    f"(slowest pole: {-verdict.max_real_part:.3f} 1/s); not a rate for the robot"
 )
+print("scope:", POLYTOPIC_ISOTROPIC.describe())
 
 # %%
 region = polytopic.polytopic_region(
@@ -135,7 +138,7 @@ for kp, kd in region.sdp_only:
 
 # %%
 common = polytopic.polytopic_certificate(gains, bounds, env, lyapunov="common")
-print(f"common X over the whole box: certified {common.certified}")
+print(f"common X over the whole box: SDP feasible {common.certified}")
 
 # %% [markdown]
 # ## 3. Region of attraction

@@ -33,3 +33,22 @@ def test_ipynb_matches_its_py_source(path):
     cells_py = [(c.cell_type, c.source.strip()) for c in from_py.cells]
     cells_nb = [(c.cell_type, c.source.strip()) for c in committed.cells]
     assert cells_py == cells_nb, f"{path.name} is out of date: run jupytext --to ipynb {source.name}"
+
+
+#: Wordings that call a linearised, frozen-parameter decay rate a certificate for the robot.
+OVERCLAIMS = ("certified decay rate", "certifies a decay rate", "polytopic certificate: certified")
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_decay_rates_name_their_scope(path):
+    """A printed SDP decay rate α says it is the linearised loop's with frozen isotropic B = βI
+    and k, not a rate for the robot; no cell calls it a certified rate."""
+    nb = jupytext.read(path.with_suffix(".py"))
+    for cell in nb.cells:
+        text = cell.source
+        for claim in OVERCLAIMS:
+            assert claim not in text, f"{path.name}: {claim!r}"
+        if cell.cell_type == "code" and ".alpha" in text and "print(" in text:
+            assert "not a rate for the robot" in text and "frozen isotropic B = βI" in text, (
+                f"{path.name}: a cell prints a decay rate without its scope"
+            )
