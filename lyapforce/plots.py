@@ -383,11 +383,13 @@ def plot_certified_region(
     labels: Any = None,
     points: Any = None,
     title: str | None = None,
+    stable: Any = None,
 ) -> Figure:
     """Certified region(s) in the (k_P, k_D) plane (:class:`lyapforce.conditions.CertifiedRegion`).
 
     The first region is filled; every region's boundary is drawn as a contour, so several
-    regions (e.g. for growing Φ) show how the certified set moves.
+    regions (e.g. for growing Φ) show how the certified set moves. With ``stable``, the exact
+    stable set of the linearised loop is filled beneath them.
 
     Parameters
     ----------
@@ -401,12 +403,16 @@ def plot_certified_region(
         Gain sets to mark, ``label -> (k_P, k_D)``.
     title : str, optional
         Figure title (default: the fixed k_F, k_I and λ_M).
+    stable : RegionComparison, optional
+        :func:`lyapforce.linear.region_comparison`: its exact (Routh–Hurwitz) stable set of the
+        linearised loop (B = βI, B and k frozen) is filled and outlined, with its share certified.
 
     Returns
     -------
     Figure
     """
     from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
 
     regs = list(regions) if isinstance(regions, list | tuple) else [regions]
     if not regs:
@@ -415,10 +421,19 @@ def plot_certified_region(
     fig = Figure(figsize=(6.4, 4.8), layout="constrained")
     ax = fig.subplots()
     first = regs[0]
-    ax.contourf(first.kp, first.kd, first.certified.astype(float), levels=[0.5, 1.5], colors=["C0"], alpha=0.25)
-    handles = []
+    handles: list[Any] = []
+    if stable is not None:
+        st = np.asarray(stable.stable, dtype=float)
+        ax.contourf(stable.kp, stable.kd, st, levels=[0.5, 1.5], colors=["#dbe7f5"])
+        if 0.0 < st.mean() < 1.0:
+            ax.contour(stable.kp, stable.kd, st, levels=[0.5], colors=["#1f5fa8"], linewidths=1.4)
+        handles.append(Patch(fc="#dbe7f5", ec="#1f5fa8", label=f"stable, exact (linearised, B = βI): "
+                             f"{100 * stable.certified_share:.0f}% of it certified"))
+    shift = 2 if stable is not None else 0  # green and on, apart from the stable set's blue
+    ax.contourf(first.kp, first.kd, first.certified.astype(float), levels=[0.5, 1.5], colors=[f"C{shift}"],
+                alpha=0.25)
     for i, (r, lab) in enumerate(zip(regs, labs, strict=True)):
-        color = f"C{i % 10}"
+        color = f"C{(i + shift) % 10}"
         if r.certified.any() and not r.certified.all():
             ax.contour(r.kp, r.kd, r.certified.astype(float), levels=[0.5], colors=[color], linewidths=1.6)
         handles.append(Line2D([], [], color=color, lw=1.6, label=f"{lab} ({100 * r.fraction:.0f}% of grid)"))

@@ -151,6 +151,11 @@ stiffness = (problem.environment.stiffness_min, problem.environment.stiffness_ma
 cmp = region_comparison(bounds, stiffness, g.kf, g.ki, np.geomspace(50, 4000, 40), np.geomspace(5, 400, 40))
 print(f"certified share of the stable grid: {cmp.certified_share:.1%} "
       f"(with Φ = 0: {cmp.certified_linear_share:.1%}); certified but unstable points: {cmp.certified_unstable}")
+# figure: the exact stable set of the linearised loop beneath the certified set, same grid
+plot_certified_region(
+    certified_region_grid(g.kf, g.ki, bounds, kp_range=(50, 4000), kd_range=(5, 400), n_kp=40, n_kd=40),
+    stable=cmp, points={"tuned": (g.kp, g.kd)},
+)
 
 # %% [markdown]
 # A parameter-dependent quadratic Lyapunov function over the inertia/stiffness polytope,

@@ -123,3 +123,19 @@ def test_cli_and_report_simulation_figures_use_one_normal_error_sign(contact_run
     np.testing.assert_allclose(offset, -1e3 * f_dn / s.stiffness, rtol=1e-9, atol=1e-12)
     # the run starts in free space, short of the surface: a negative normal error
     assert rep_y[0] < 0 < np.max(rep_y)
+
+
+def test_plot_certified_region_draws_the_exact_stable_set_when_given():
+    from lyapforce.conditions import certified_region_grid
+    from lyapforce.plots import plot_certified_region
+
+    job = synthetic_job()
+    b, r = job.bounds.plant, job.region
+    reg = certified_region_grid(r.kf, r.ki, b, kp_range=(10.0, 1e5), kd_range=(1.0, 2e3), n_kp=30, n_kd=30)
+    rc = region_comparison(b, (1e4, 4e4), r.kf, r.ki, reg.kp, reg.kd)
+    with_stable = plot_certified_region(reg, stable=rc).axes[0]
+    without = plot_certified_region(reg).axes[0]
+    labels = [t.get_text() for t in with_stable.get_legend().get_texts()]
+    assert labels[0].startswith("stable, exact") and f"{100 * rc.certified_share:.0f}% of it certified" in labels[0]
+    assert len(labels) == len(without.get_legend().get_texts()) + 1
+    assert len(_contour_sets(with_stable)) == len(_contour_sets(without)) + 2

@@ -173,8 +173,8 @@ def report_figures(job: JobResult) -> list[dict[str, str]]:
         runs = [r for r in job.runs if r.scenario == sc]
         base = _SCENARIO_CAPTION.get(sc, sc)
         caption = (
-            f"{base}. From top: normal contact force, position error along n from the predicted "
-            "equilibrium x∞ (12), tangential position error, Lyapunov function V (29) with the "
+            f"{base}. From top: normal contact force, normal error nᵀ(x − x∞) from the predicted "
+            "equilibrium x∞ (12) (positive: beyond x∞, into the surface), tangential position error, Lyapunov function V (29) with the "
             "certificate's ρ (the proof's function while in contact), penetration nᵀ(x − x0) "
             "(contact while positive)."
         )
