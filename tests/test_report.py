@@ -688,8 +688,9 @@ def test_every_derivation_formula_converts_to_typst(derived_job: JobResult):
         (r"\begin{pmatrix} a & b \\ c & d \end{pmatrix}", 'mat(delim: "(", a, b; c, d)'),
         (r"\text{diag}(0, 1/k)", '"diag" (0\\, 1 \\/ k )'),
         (r'\text{a"b\#c}', r'"a\"b\\#c"'),
+        (r"\left. x \right|_{0}", "x |_(0)"),
     ],
-    ids=["scripts", "tfrac-digits", "frac", "matrix", "text-comma-slash", "text-quoted"],
+    ids=["scripts", "tfrac-digits", "frac", "matrix", "text-comma-slash", "text-quoted", "left-dot"],
 )
 def test_to_typst(latex: str, typst_math: str):
     from lyapforce.report.math import to_typst

@@ -131,8 +131,8 @@ _SYMBOLS: dict[str, str] = {
     "int": "integral", "dots": "dots", "ldots": "dots", "cdots": "dots.c", "quad": "quad",
     "qquad": "wide", "in": "in", "to": "->", "mid": "|", "approx": "approx", "sim": "tilde.op",
     "pm": "plus.minus", "min": "min", "max": "max", "det": "det", "log": "log", "exp": "exp",
-    "sqrt": "sqrt", "|": "‖", ",": "thin", ";": "med", ":": "med", " ": "space", "!": "",
-    "{": "\\{", "}": "\\}", "textstyle": "", "displaystyle": "", "left": "", "right": "",
+    "|": "‖", ",": "thin", ";": "med", ":": "med", " ": "space", "!": "",
+    "{": "\\{", "}": "\\}", "textstyle": "", "displaystyle": "",
     "lbrace": "\\{", "rbrace": "\\}", "Vert": "‖", "lVert": "‖", "rVert": "‖",
 }
 #: LaTeX accents and fonts taking one argument, and the typst function they become.
@@ -288,6 +288,11 @@ class _TypstMath:
             if env not in _MATRICES:
                 raise MathConversionError(f"environment {env} is not supported")
             return " " + self.matrix(env) + " "
+        if val in ("left", "right"):
+            # typst scales matched brackets itself; ``\left.`` is an invisible delimiter
+            if self.peek() == ("char", "."):
+                self.i += 1
+            return " "
         if val in _SYMBOLS:
             return f" {_SYMBOLS[val]} "
         raise MathConversionError(f"command \\{val} is not supported")
