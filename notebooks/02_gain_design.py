@@ -37,6 +37,7 @@ from lyapforce.linear import region_comparison
 from lyapforce.plots import plot_certified_region
 from lyapforce.polytopic import max_decay_rate
 from lyapforce.sampled import max_sample_period
+from lyapforce.status import POLYTOPIC_ISOTROPIC
 from lyapforce.synthesis import OBJECTIVE, repair, tune
 
 
@@ -150,16 +151,25 @@ stiffness = (problem.environment.stiffness_min, problem.environment.stiffness_ma
 cmp = region_comparison(bounds, stiffness, g.kf, g.ki, np.geomspace(50, 4000, 40), np.geomspace(5, 400, 40))
 print(f"certified share of the stable grid: {cmp.certified_share:.1%} "
       f"(with Φ = 0: {cmp.certified_linear_share:.1%}); certified but unstable points: {cmp.certified_unstable}")
+# figure: the exact stable set of the linearised loop beneath the certified set, same grid
+plot_certified_region(
+    certified_region_grid(g.kf, g.ki, bounds, kp_range=(50, 4000), kd_range=(5, 400), n_kp=40, n_kd=40),
+    stable=cmp, points={"tuned": (g.kp, g.kd)},
+)
 
 # %% [markdown]
 # A parameter-dependent quadratic Lyapunov function over the inertia/stiffness polytope,
-# found by an SDP and re-checked in numpy, certifies a decay rate for the tuned gains; the
-# region of attraction expresses the local result as guaranteed initial errors; the largest
-# controller period keeps the sampled-data loop stable.
+# found by an SDP and re-checked in numpy, gives a decay rate α of the *linearised* loop with
+# an isotropic inertia B = βI and a stiffness k, both frozen in time: not a rate for the robot,
+# whose B(x) is neither isotropic nor constant. The region of attraction expresses the
+# theorem's local result as guaranteed initial errors; the largest controller period keeps the
+# sampled-data loop (again linearised, B = βI) stable.
 
 # %%
 cert = max_decay_rate(g, bounds, stiffness)
-print(f"polytopic certificate: certified {cert.certified}, decay rate α = {cert.alpha:.4g} 1/s ({cert.status})")
+print(f"polytopic SDP feasible: {cert.certified} ({cert.status}); decay rate α = {cert.alpha:.4g} 1/s "
+      "of the linearised loop with frozen isotropic B = βI and k (not a rate for the robot)")
+print("scope:", POLYTOPIC_ISOTROPIC.describe())
 roa = region_of_attraction(g, bounds, problem.environment, e_max=0.05, task=problem.task)
 print(f"guaranteed |e(0)| at rest: {1e3 * roa.guaranteed_error:.3g} mm "
       f"(in the plane {1e3 * roa.guaranteed_error_tangential:.3g} mm); |xdot(0)| at zero error: "
