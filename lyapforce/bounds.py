@@ -33,6 +33,7 @@ result is the worst case over the rest: the smallest λ_m and σ_min(J), the lar
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -42,7 +43,7 @@ import numpy as np
 from . import tolerances as tol
 from ._progress import progress_bar
 from .errors import RobotModelError, SingularWorkspaceError, SpecError, UnreachableWorkspaceError
-from .robots import SINGLE_BRANCH, WORST_BRANCH, Robot, load_robot
+from .robots import SINGLE_BRANCH, WORST_BRANCH, PointRobot, Robot, load_robot
 from .spec import PlantBounds, Problem, RobotSpec, Workspace
 from .status import BoundsKind
 
@@ -397,7 +398,10 @@ def compute_bounds(
     Returns
     -------
     BoundsResult
-        ``kind = "sampled estimate"``; ``branches`` holds one entry per branch bounded.
+        ``kind = "sampled estimate"``; ``branches`` holds one entry per branch bounded. For
+        the analytic :class:`~lyapforce.robots.PointRobot` the values are its closed forms
+        (``kind = "guaranteed"``, no σ_min(J): J = I); its ``branches`` entry keeps the
+        search's own values.
 
     Raises
     ------
@@ -481,7 +485,7 @@ def compute_bounds(
             f"branches {', '.join(missed)} do not reach the whole box within the joint limits and "
             "are left out of the worst case"
         )
-    return BoundsResult(
+    result = BoundsResult(
         lambda_min=b_lm.lambda_min,
         lambda_max=b_lM.lambda_max,
         phi=b_ph.phi,
@@ -500,6 +504,25 @@ def compute_bounds(
         sigma_min_J_at=b_sg.sigma_min_J_at,
         branches=tuple(found),
         unreachable_branches=tuple(missed),
+    )
+    if isinstance(robot, PointRobot):
+        return _exact_point(result, robot, workspace, sf)
+    return result
+
+
+def _exact_point(result: BoundsResult, robot: PointRobot, workspace: Workspace, sf: float) -> BoundsResult:
+    """The point model's bounds in closed form (:meth:`PointRobot.exact_bounds`): exact, not sampled.
+
+    The search's locations are kept (they attain the closed forms), and so is its own
+    result in ``branches`` (the sampled values, which recover the closed forms); σ_min(J) is
+    left out of the top level, since J = I (q = x) is dimensionless and never singular.
+    """
+    lm, lM, phi = robot.exact_bounds(workspace)
+    return dataclasses.replace(
+        result, lambda_min=lm / sf, lambda_max=lM * sf, phi=phi * sf, sigma_min_J=None,
+        sigma_min_J_at=None, kind=GUARANTEED,
+        notes=("exact closed-form bounds of the analytic point model over the box; J = I "
+               "(q = x), so there is no singularity",),
     )
 
 

@@ -7,6 +7,8 @@ Where a built-in exception has the same meaning the error subclasses it too
 
 from __future__ import annotations
 
+from typing import Any
+
 __all__ = [
     "LyapforceError",
     "SpecError",
@@ -19,6 +21,10 @@ __all__ = [
     "SimulationError",
     "SolverInaccurateWarning",
     "WorkLimitError",
+    "ProofError",
+    "ProofBudgetError",
+    "ProofCoverageError",
+    "ProofSingularError",
 ]
 
 
@@ -96,3 +102,64 @@ class SolverInaccurateWarning(UserWarning):
 class WorkLimitError(SpecError):
     """Requested work (steps, runs, memory) exceeds a stated cap; the message gives the
     estimate and the flag that overrides the cap (:mod:`lyapforce.limits`)."""
+
+
+class ProofError(LyapforceError):
+    """The plant bounds could not be proved as asked (:func:`lyapforce.proof.proven_bounds`).
+
+    Parameters
+    ----------
+    message : str
+        What failed and what to try.
+    partial : ProvenBounds, optional
+        The best proven bounds reached before the failure (valid bounds, but not within the
+        requested gap); the message then quotes them.
+
+    Attributes
+    ----------
+    partial : ProvenBounds or None
+        As given.
+    """
+
+    def __init__(self, message: str, *, partial: Any = None) -> None:
+        self.partial = partial
+        if partial is not None:
+            gaps = ", ".join(
+                f"{k} {100 * getattr(partial, 'gap_' + k):.2f} %"
+                for k in ("lambda_min", "lambda_max", "phi", "sigma_min_J")
+            )
+            # J of the point model (q = x) is dimensionless; of an arm, m/rad.
+            unit = "" if getattr(partial, "robot", "") == "point" else " m/rad"
+            message = (
+                f"{message} Best proven so far over {partial.boxes} boxes: "
+                f"lambda_min >= {partial.lambda_min:.6g} kg, lambda_max <= {partial.lambda_max:.6g} kg, "
+                f"phi <= {partial.phi:.6g} kg, sigma_min(J) >= {partial.sigma_min_J:.4g}{unit} "
+                f"(gaps {gaps})."
+            )
+        super().__init__(message)
+
+
+class ProofBudgetError(ProofError, RuntimeError):
+    """The box or time budget ran out before every bound was within the tolerance."""
+
+
+class ProofCoverageError(ProofError, RobotModelError):
+    """Part of the box is not reachable on the branch (or within the joint limits)."""
+
+
+class ProofSingularError(ProofError, SingularWorkspaceError):
+    """σ_min(J) could not be bounded away from 0: the box touches or nears a singularity.
+
+    Parameters
+    ----------
+    message : str
+        What failed and what to try.
+    x, q : (3,) tuple
+        The point (m) and configuration where it could not.
+    sigma : float
+        σ_min(J) there (floating point).
+    """
+
+    def __init__(self, message: str, *, x: Any, q: Any, sigma: float) -> None:
+        self.x, self.q, self.sigma = x, q, sigma
+        super().__init__(message)

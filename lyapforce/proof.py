@@ -81,7 +81,15 @@ from flint import arb, arb_mat
 from . import tolerances as tol_mod
 from ._intervals import ChainEvaluator, DMat, chain_from_pinocchio, down, hull, jet, up
 from .bounds import BoundsResult, compute_bounds, phi_unit
-from .errors import LyapforceError, RobotModelError, SingularWorkspaceError, SpecError
+from .errors import (
+    ProofBudgetError,
+    ProofCoverageError,
+    ProofError,
+    ProofSingularError,
+    RobotModelError,
+    SingularWorkspaceError,
+    SpecError,
+)
 from .robots import PinocchioRobot, PointRobot, Robot
 from .spec import PlantBounds, Workspace
 
@@ -115,53 +123,6 @@ DEFAULT_TIME_LIMIT = 120.0
 _PHI_CELLS = 80  # sphere cells evaluated at most per box for the fine Φ bound
 _MIN_WIDTH_RTOL = 1e-6  # boxes are not split below this fraction of the initial box's largest edge
 _QUANTITIES = ("lambda_min", "lambda_max", "phi", "sigma_min_J")
-
-
-# --------------------------------------------------------------------------- errors
-class ProofError(LyapforceError):
-    """The bounds could not be proved as asked.
-
-    Attributes
-    ----------
-    partial : ProvenBounds or None
-        The best proven bounds reached before the failure (valid bounds, but not within
-        the requested gap), when there are any.
-    """
-
-    def __init__(self, message: str, *, partial: ProvenBounds | None = None) -> None:
-        self.partial = partial
-        if partial is not None:
-            message = (
-                f"{message} Best proven so far over {partial.boxes} boxes: "
-                f"lambda_min >= {partial.lambda_min:.6g} kg, lambda_max <= {partial.lambda_max:.6g} kg, "
-                f"phi <= {partial.phi:.6g} kg, sigma_min(J) >= {partial.sigma_min_J:.4g} m/rad "
-                f"(gaps {_gaps_text(partial)})."
-            )
-        super().__init__(message)
-
-
-class ProofBudgetError(ProofError, RuntimeError):
-    """The box or time budget ran out before every bound was within the tolerance."""
-
-
-class ProofCoverageError(ProofError, RobotModelError):
-    """Part of the box is not reachable on the branch (or within the joint limits)."""
-
-
-class ProofSingularError(ProofError, SingularWorkspaceError):
-    """σ_min(J) could not be bounded away from 0: the box touches or nears a singularity.
-
-    Attributes
-    ----------
-    x, q : (3,) tuple
-        The point (m) and configuration where it could not, and
-    sigma : float
-        σ_min(J) there, m/rad (floating point).
-    """
-
-    def __init__(self, message: str, *, x: Vec3, q: Vec3, sigma: float) -> None:
-        self.x, self.q, self.sigma = x, q, sigma
-        super().__init__(message)
 
 
 # --------------------------------------------------------------------------- result
@@ -288,12 +249,6 @@ class ProvenBounds:
             )
         lines.extend(f"  note: {n}" for n in self.notes)
         return "\n".join(lines)
-
-
-def _gaps_text(p: ProvenBounds) -> str:
-    return ", ".join(
-        f"{k} {100 * getattr(p, 'gap_' + k):.2f} %" for k in _QUANTITIES
-    )
 
 
 # --------------------------------------------------------------------------- eigenvalue bounds

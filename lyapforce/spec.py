@@ -44,6 +44,7 @@ __all__ = [
     "Kind",
     "FieldInfo",
     "MAGNITUDE_MAX",
+    "BOUNDS_METHODS",
     "MAX_FILE_BYTES",
     "MAX_DEPTH",
     "load_problem",
@@ -539,6 +540,10 @@ def validate_branch(field_name: str, branch: Any) -> str:
     return b
 
 
+#: How a robot's bounds are obtained over its workspace (``workspace.method``).
+BOUNDS_METHODS = ("sampled", "proven")
+
+
 @dataclass(frozen=True)
 class Workspace:
     """A box in the robot's base frame and an error radius, over which bounds are taken.
@@ -554,12 +559,21 @@ class Workspace:
         branch that reaches the whole box and keeps the worst case; ``"left_up"``,
         ``"left_down"``, ``"right_up"``, ``"right_down"`` name one shoulder × elbow branch
         (defined in :mod:`lyapforce.robots`).
+    method : str
+        How the robot's λ_m, λ_M and Φ are obtained over the box: ``"sampled"`` (default), a
+        sampled estimate (Sobol points and local refinement; fast, not a proof), or
+        ``"proven"``, rigorous bounds by branch and bound in validated arithmetic
+        (:func:`lyapforce.proof.proven_bounds`, default tolerance 5 %, at most 20000 boxes and
+        120 s); the certificate then holds for the arm over the box, and the error ball
+        ``||x - x_inf|| <= e_max`` around the task's equilibrium is checked to lie inside it.
+        A proof that cannot close within its budget is an error, never a sampled fallback.
     """
 
     lower: Vec3 = (0.3, -0.15, 0.05)
     upper: Vec3 = (0.5, 0.15, 0.25)
     e_max: float = 0.05
     branch: str = WORST_BRANCH
+    method: str = "sampled"
 
     def __post_init__(self) -> None:
         lo = _vec3("workspace.lower", self.lower)
@@ -574,6 +588,13 @@ class Workspace:
         _set(self, "upper", hi)
         _set(self, "e_max", _positive("workspace.e_max", self.e_max, unit="m"))
         _set(self, "branch", validate_branch("workspace.branch", _text("workspace.branch", self.branch)))
+        method = _text("workspace.method", self.method)
+        if method not in BOUNDS_METHODS:
+            raise SpecError(
+                "workspace.method",
+                f"unknown bounds method {method!r}; use {' or '.join(repr(m) for m in BOUNDS_METHODS)} "
+                "(sampled: a fast estimate; proven: rigorous bounds, slower).",
+            )
 
 
 @dataclass(frozen=True)
@@ -905,6 +926,12 @@ def problem_from_dict(data: Mapping[str, Any]) -> Problem:
     for key in _TOP_TEXT:
         if key in data:
             kwargs[key] = _text(key, data[key])
+    if isinstance(data.get("bounds"), Mapping) and "method" in data["bounds"]:
+        raise SpecError(
+            "bounds.method",
+            "the bounds method belongs to [workspace] (write method = \"proven\" or \"sampled\" "
+            "there): [bounds] holds raw numbers taken as true, which are neither sampled nor proven.",
+        )
     for key in _TABLES:
         if key in data:
             kwargs[key] = _build_limits(data[key]) if key == "limits" else _build(key, data[key], fields_[key])
@@ -1007,6 +1034,8 @@ def problem_json_schema() -> dict[str, Any]:
             entry = of_kind(i.kind)
             if i.doc:
                 entry["description"] = i.doc
+            if (table, i.name) == ("workspace", "method"):
+                entry["enum"] = list(BOUNDS_METHODS)
             default = i.default
             if isinstance(default, Range):
                 default = {"min": default.lo, "max": default.hi}

@@ -78,14 +78,47 @@ class BoundsKind(Described):
     )
     GUARANTEED = (
         "guaranteed",
-        "Bounds proved in closed form over the workspace.",
+        "Bounds exact in closed form over the workspace (the analytic point model): the "
+        "certificate holds for that model over the whole box.",
+        "",
+    )
+    PROVEN = (
+        "proven",
+        "Bounds proved by branch and bound in validated (outward-rounded ball) arithmetic: "
+        "λ_m ≤ eig B(x) ≤ λ_M and Φ ≥ ‖Σ e_i ∂B/∂x_i‖ for every point x of the workspace box "
+        "and ‖e‖ ≤ e_max, on the IK branch(es) named, for the arm model. No proven number rests "
+        "on a sample; what is assumed is the meaning of a branch, \"a continuous IK solution "
+        "over the box\", and that every point of the box is reachable on the branch is "
+        "checked on a grid, not proved. The certificate then holds for the arm over the box, "
+        "while ‖x − x∞‖ ≤ e_max stays inside it.",
         "",
     )
 
     @property
     def proved(self) -> bool:
-        """Whether the bounds are given or proved (not an estimate)."""
+        """Whether the bounds are given, exact or proven (not an estimate)."""
         return self is not BoundsKind.SAMPLED
+
+    @property
+    def scope_phrase(self) -> str:
+        """How a verdict resting on bounds of this kind names them, e.g. ``"for the bounds given"``."""
+        return {
+            BoundsKind.GIVEN: "for the bounds given",
+            BoundsKind.SAMPLED: "for bounds that are a sampled estimate",
+            BoundsKind.GUARANTEED: "for bounds proved over the workspace (exact, closed form)",
+            BoundsKind.PROVEN: "for bounds proven over the workspace box (validated arithmetic)",
+        }[self]
+
+    @property
+    def assumption(self) -> str:
+        """The bounds premise as a report's list of assumptions states it."""
+        return {
+            BoundsKind.GIVEN: "bounds given in the problem (taken as true)",
+            BoundsKind.SAMPLED: "bounds a sampled estimate over the workspace (not proved)",
+            BoundsKind.GUARANTEED: "bounds exact in closed form over the workspace",
+            BoundsKind.PROVEN: "bounds proven over the workspace box on the IK branch(es) "
+                               "(validated arithmetic; a branch is a continuous IK solution)",
+        }[self]
 
 
 class GainSource(Described):
@@ -335,13 +368,7 @@ class Scope:
             "contact assumed permanent" if self.contact == "permanent" else f"contact {self.contact}"
         )
         if self.bounds is not None:
-            parts.append(
-                {
-                    BoundsKind.GIVEN: "for the bounds given",
-                    BoundsKind.SAMPLED: "for bounds that are a sampled estimate",
-                    BoundsKind.GUARANTEED: "for bounds proved over the workspace",
-                }[self.bounds]
-            )
+            parts.append(self.bounds.scope_phrase)
         return "; ".join(parts) + "."
 
 

@@ -5,8 +5,10 @@ helpers and the main job (:func:`lyapforce.job.run_job`) get their bounds and ga
 that they cannot disagree on them:
 
 1. **bounds** (:func:`problem_bounds`) — the problem's ``[bounds]`` table as given, or λ_m,
-   λ_M and Φ of (28), (37) computed over ``[workspace]`` for ``[robot]``
-   (:func:`lyapforce.bounds.plant_bounds_for`), with their :class:`~lyapforce.status.BoundsKind`;
+   λ_M and Φ of (28), (37) computed over ``[workspace]`` for ``[robot]``: a sampled estimate
+   (:func:`lyapforce.bounds.plant_bounds_for`), or, with ``workspace.method = "proven"``,
+   proven bounds (:func:`lyapforce.proof.proven_bounds`), with their
+   :class:`~lyapforce.status.BoundsKind`;
 2. **gains** (:func:`design`) — given (by the caller, or in the problem's ``[gains]``) and
    checked (:func:`lyapforce.conditions.check`), or tuned (:func:`lyapforce.synthesis.tune`);
 3. **the sample-period rule**, stated once: when ``simulation.sample_period`` T > 0 the
@@ -29,14 +31,15 @@ from typing import TYPE_CHECKING
 from .bounds import BoundsResult, plant_bounds_for
 from .conditions import CheckResult, check
 from .errors import SpecError
-from .spec import Gains, PlantBounds, Problem
+from .spec import Gains, PlantBounds, Problem, Workspace
 from .status import BoundsKind, GainSource, SamplePeriodStatus, Verdict
 from .synthesis import TuneResult, tune
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
+    from .proof import ProvenBounds
     from .sampled import SampledTuneResult, SampledVerdict
 
-__all__ = ["ProblemBounds", "Design", "problem_bounds", "design", "GAIN_NAMES"]
+__all__ = ["ProblemBounds", "Design", "problem_bounds", "design", "error_ball_inside", "GAIN_NAMES"]
 
 #: Names of the gains of the law (16), as in :class:`lyapforce.spec.Gains`.
 GAIN_NAMES = ("kp", "kd", "kf", "ki")
@@ -52,16 +55,21 @@ class ProblemBounds:
         λ_m, λ_M, Φ (kg) used by the certificate: the ``[bounds]`` table as given (its
         ``source`` kept), or those of ``result``.
     kind : BoundsKind
-        ``given``, ``sampled estimate`` or ``guaranteed``; :meth:`BoundsKind.describe` says
-        what the certificate then rests on.
+        ``given``, ``sampled estimate``, ``guaranteed`` or ``proven``;
+        :meth:`BoundsKind.describe` says what the certificate then rests on.
     result : BoundsResult
         The bound search of :func:`lyapforce.bounds.plant_bounds_for` (where each extreme
-        occurs); for given bounds, the table wrapped as it is.
+        occurs); for given bounds, the table wrapped as it is; for proven bounds, the proven
+        values (``kind = "proven"``) at the locations of the sampled extremes.
+    proof : ProvenBounds or None
+        The proof (:func:`lyapforce.proof.proven_bounds`: sampled values beside the proven
+        ones, gaps, boxes, time, branches) when ``workspace.method = "proven"``.
     """
 
     plant: PlantBounds
     kind: BoundsKind
     result: BoundsResult
+    proof: ProvenBounds | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -145,10 +153,97 @@ def problem_bounds(problem: Problem, *, show_progress: bool | None = None) -> Pr
     Returns
     -------
     ProblemBounds
+
+    Raises
+    ------
+    SpecError
+        For proven bounds, when the error ball ``‖x − x∞‖ ≤ e_max`` around the task's
+        equilibrium (12) (at k_min and at k_max) leaves the workspace box.
+    ProofError
+        For proven bounds that cannot be proved (budget, coverage, singularity); a budget
+        error quotes the best proven bounds so far. There is no sampled fallback.
     """
     result = plant_bounds_for(problem, show_progress=show_progress)
+    if problem.bounds is None and problem.workspace is not None and problem.workspace.method == "proven":
+        return _proven_problem_bounds(problem, result)
     plant = problem.bounds if problem.bounds is not None else result.to_plant_bounds()
     return ProblemBounds(plant=plant, kind=BoundsKind(result.kind), result=result)
+
+
+def _equilibria(problem: Problem) -> tuple[tuple[float, float, float], ...]:
+    """x∞ of (12) at k_min and k_max: the segment the error ball moves along as k varies."""
+    from .closedloop import equilibrium  # the derivation's x∞; only the proven path needs it
+
+    env, task = problem.environment, problem.task
+    out = []
+    for k in (env.stiffness_min, env.stiffness_max):
+        x, _ = equilibrium(env.normal, env.point, k, task.position, task.force)
+        out.append(tuple(float(v) for v in x))
+    return tuple(out)  # type: ignore[return-value]
+
+
+def error_ball_inside(ws: Workspace, x_inf: tuple[float, float, float]) -> bool:
+    """Whether the error ball ``‖x − x_inf‖ ≤ e_max`` lies inside the box of ``ws``.
+
+    Parameters
+    ----------
+    ws : Workspace
+        The box (m) and ``e_max`` (m).
+    x_inf : (3,) tuple
+        The ball's centre, m.
+
+    Returns
+    -------
+    bool
+    """
+    return all(lo <= x - ws.e_max and x + ws.e_max <= hi for lo, x, hi in zip(ws.lower, x_inf, ws.upper, strict=True))
+
+
+def _proven_problem_bounds(problem: Problem, sampled: BoundsResult) -> ProblemBounds:
+    """Proven bounds of a problem's robot over its workspace (``workspace.method = "proven"``)."""
+    from .proof import proven_bounds
+    from .robots import load_robot
+
+    ws, spec = problem.workspace, problem.robot
+    assert ws is not None and spec is not None
+    ends = _equilibria(problem)
+    for x in ends:
+        if not error_ball_inside(ws, x):
+            raise SpecError(
+                "workspace",
+                f"the error ball ‖x − x∞‖ ≤ e_max = {ws.e_max:g} m around the equilibrium x∞ = "
+                f"({', '.join(f'{c:.4g}' for c in x)}) m of the task (k in [k_min, k_max]) leaves "
+                f"the box {list(ws.lower)} .. {list(ws.upper)} m, so bounds proven over the box do not "
+                "cover the motion; enlarge the box or lower workspace.e_max.",
+            )
+    proof = proven_bounds(load_robot(spec), ws, x_inf=ends[0], sampled=sampled)
+    result = BoundsResult(
+        lambda_min=proof.lambda_min,
+        lambda_max=proof.lambda_max,
+        phi=proof.phi,
+        sigma_min_J=proof.sigma_min_J,
+        kind=BoundsKind.PROVEN,
+        robot=proof.robot,
+        workspace=ws,
+        samples=sampled.samples,
+        evaluations=sampled.evaluations,
+        refined=sampled.refined,
+        lambda_min_at=sampled.lambda_min_at,
+        lambda_max_at=sampled.lambda_max_at,
+        phi_at=sampled.phi_at,
+        sigma_min_J_at=sampled.sigma_min_J_at,
+        unreachable_branches=sampled.unreachable_branches,
+        notes=(
+            f"proven over the box on branch {proof.branch} ({proof.boxes} boxes, {proof.seconds:.1f} s; "
+            f"gaps to the sampled values: λ_m {100 * proof.gap_lambda_min:.2f} %, "
+            f"λ_M {100 * proof.gap_lambda_max:.2f} %, Φ {100 * proof.gap_phi:.2f} %); "
+            "the locations shown are those of the sampled extremes",
+            "the error ball ‖x − x∞‖ ≤ e_max around the task's equilibrium (k_min to k_max) lies "
+            "inside the box",
+            *proof.notes,
+        ),
+    )
+    return ProblemBounds(plant=proof.to_plant_bounds(), kind=BoundsKind.PROVEN, result=result, proof=proof)
 
 
 def _given_gains(problem: Problem, gains: Gains | Mapping[str, float] | None) -> tuple[Gains | None, GainSource]:

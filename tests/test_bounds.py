@@ -49,10 +49,14 @@ def test_recovers_point_model_exact_bounds(box: str) -> None:
     robot = PointRobot()
     lm, lM, phi = robot.exact_bounds(ws)
     res = compute_bounds(robot, ws, samples=128)
-    assert res.kind == SAMPLED
-    assert res.lambda_min == pytest.approx(lm, rel=RECOVERY_RTOL)
-    assert res.lambda_max == pytest.approx(lM, rel=RECOVERY_RTOL)
-    assert res.phi == pytest.approx(phi, rel=RECOVERY_RTOL)
+    # The point model's bounds are its closed forms (exact); the search's own values, kept in
+    # its one branch entry, must recover them.
+    assert res.kind == GUARANTEED and (res.lambda_min, res.lambda_max, res.phi) == (lm, lM, phi)
+    assert res.sigma_min_J is None  # J = I: dimensionless, never singular
+    search = res.branches[0]
+    assert search.lambda_min == pytest.approx(lm, rel=RECOVERY_RTOL)
+    assert search.lambda_max == pytest.approx(lM, rel=RECOVERY_RTOL)
+    assert search.phi == pytest.approx(phi, rel=RECOVERY_RTOL)
     assert phi > 0  # B depends on x
     pts = robot.exact_extreme_points(ws)
     np.testing.assert_allclose(res.lambda_min_at.x, pts["lambda_min"], atol=1e-4)
@@ -76,11 +80,13 @@ def test_refinement_improves_interior_minimum() -> None:
     ws = BOXES["default"]
     robot = PointRobot()
     lm = robot.exact_bounds(ws)[0]
-    rough = compute_bounds(robot, ws, samples=32, refine=False)
-    fine = compute_bounds(robot, ws, samples=32, refine=True)
+    # The search's own values (the point model's top level is its closed form).
+    rough_res = compute_bounds(robot, ws, samples=32, refine=False)
+    fine_res = compute_bounds(robot, ws, samples=32, refine=True)
+    rough, fine = rough_res.branches[0], fine_res.branches[0]
     assert rough.lambda_min >= lm and fine.lambda_min >= lm - 1e-12
     assert abs(fine.lambda_min - lm) < abs(rough.lambda_min - lm)
-    assert not rough.refined and fine.refined
+    assert not rough_res.refined and fine_res.refined
 
 
 def test_phi_unit_against_dense_directions(rng: np.random.Generator) -> None:
@@ -212,7 +218,8 @@ def test_plant_bounds_for_robot_problem_uses_payload() -> None:
     assert r.lambda_max == pytest.approx(lM, rel=RECOVERY_RTOL)
     assert r.lambda_min == pytest.approx(lm, rel=RECOVERY_RTOL)
     assert r.robot == "point+1kg"
-    assert GUARANTEED != r.kind
+    assert r.kind is GUARANTEED  # the point model's bounds are exact closed forms
+    assert r.branches[0].lambda_max == pytest.approx(lM, rel=RECOVERY_RTOL)  # the search agrees
 
 
 # --------------------------------------------------------------------------- errors

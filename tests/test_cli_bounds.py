@@ -46,7 +46,8 @@ def test_point_json_recovers_exact_bounds() -> None:
     for key in ("sigma_min_J", "kind", "lambda_min_at", "lambda_max_at", "phi_at", "sigma_min_J_at"):
         assert key in d
     assert len(d["lambda_max_at"]["q"]) == 3 and len(d["phi_at"]["x"]) == 3
-    assert d["kind"] == "sampled estimate"
+    assert d["kind"] == "guaranteed"  # closed forms: exact, not a sampled estimate
+    assert d["sigma_min_J"] is None  # J = I of the point model: no m/rad to report
 
 
 @pytest.mark.parametrize(
@@ -65,7 +66,8 @@ def test_builtin_arms_give_bounds(args: list[str]) -> None:
 def test_text_output_and_defaults() -> None:
     code, out, _ = _run("--robot", "point", "--quiet", "--samples", "16")
     assert code == 0
-    assert "lambda_max" in out and "sampled estimate" in out
+    assert "lambda_max" in out and "guaranteed" in out and "sampled estimate" not in out
+    assert "m/rad" not in out  # the point model is prismatic: no σ_min(J) in m/rad
     assert "[0.3, -0.1, 0.1] .. [0.5, 0.1, 0.2]" in out  # the default problem's box
 
 

@@ -14,7 +14,7 @@ import shlex
 from typing import Any
 
 from ..job import JobResult, Run
-from ..status import ScopeGroup
+from ..status import BoundsKind, ScopeGroup
 from ._format import fmt, fmt_interval
 
 __all__ = [
@@ -285,12 +285,7 @@ def repair_command(job: JobResult) -> str:
 
 
 def _assumptions(job: JobResult) -> str:
-    kind = job.bounds.kind
-    bounds = {
-        "given": "bounds given in the problem (taken as true)",
-        "sampled estimate": "bounds a sampled estimate over the workspace (not proved)",
-        "guaranteed": "bounds proved over the workspace",
-    }.get(str(kind), str(kind))
+    bounds = BoundsKind(job.bounds.kind).assumption
     return (
         f"theorem: contact permanent, ‖e‖ ≤ e_max, B varying within the bounds, {bounds}, "
         "continuous-time controller; linearised results: B and k frozen in time; simulations: "
