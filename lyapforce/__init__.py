@@ -21,6 +21,10 @@ from .errors import (  # noqa: E402 - cheap, always loaded
     CertificateError,
     InfeasibleError,
     LyapforceError,
+    ProofBudgetError,
+    ProofCoverageError,
+    ProofError,
+    ProofSingularError,
     RobotModelError,
     SimulationError,
     SingularWorkspaceError,
@@ -48,7 +52,7 @@ from .spec import (  # noqa: E402
 
 #: Submodule → the names it provides, imported on first attribute access.
 _LAZY: dict[str, tuple[str, ...]] = {
-    "errors": ('CertificateError', 'InfeasibleError', 'LyapforceError', 'RobotModelError', 'SimulationError', 'SingularWorkspaceError', 'SolverError', 'SolverInaccurateWarning', 'SpecError',),
+    "errors": ('CertificateError', 'InfeasibleError', 'LyapforceError', 'RobotModelError', 'SimulationError', 'SingularWorkspaceError', 'SolverError', 'SolverInaccurateWarning', 'SpecError', 'ProofError', 'ProofBudgetError', 'ProofCoverageError', 'ProofSingularError',),
     "spec": ('DesignSpec', 'Environment', 'GainLimits', 'Gains', 'PlantBounds', 'Problem', 'Range', 'RobotSpec', 'SimulationSpec', 'Task', 'Workspace', 'default_problem', 'load_problem', 'problem_from_dict',),
     "symbolic": ('derive', 'numeric_forms', 'Derivation', 'EquationCheck',),
     "closedloop": ('StiffnessRange', 'InertiaRange', 'stiffness_range', 'inertia_range', 'assumed_lambda_min', 'closed_loop_matrix', 'lyapunov_matrix', 'rho_window', 'equilibrium',),
@@ -56,6 +60,7 @@ _LAZY: dict[str, tuple[str, ...]] = {
     "synthesis": ('RepairResult', 'TuneResult', 'repair', 'tune',),
     "robots": ('OperationalState', 'PointRobot', 'Robot', 'load_robot',),
     "bounds": ('BoundsResult', 'compute_bounds', 'plant_bounds_for',),
+    "proof": ('ProvenBounds', 'proven_bounds',),
     "simulate": ('GainChoice', 'SensorModel', 'SimulationMetrics', 'SimulationResult', 'choose_gains',),
     "campaign": ('CampaignResult', 'Uncertainty', 'run_campaign',),
     "linear": ('LinearizedVerdict', 'RegionComparison', 'linearized_verdict', 'region_comparison',),
@@ -82,6 +87,10 @@ __all__ = [
     "CertificateError",
     "SimulationError",
     "SolverInaccurateWarning",
+    "ProofError",
+    "ProofBudgetError",
+    "ProofCoverageError",
+    "ProofSingularError",
     # specs
     "Gains",
     "PlantBounds",
@@ -105,6 +114,8 @@ __all__ = [
     "BoundsResult",
     "compute_bounds",
     "plant_bounds_for",
+    "ProvenBounds",
+    "proven_bounds",
     # the closed loop as numbers (F0 (27), P (30), x_inf (12), the rho window, the shared inputs)
     "StiffnessRange",
     "InertiaRange",

@@ -131,7 +131,8 @@ class ProofError(LyapforceError):
             # J of the point model (q = x) is dimensionless; of an arm, m/rad.
             unit = "" if getattr(partial, "robot", "") == "point" else " m/rad"
             message = (
-                f"{message} Best proven so far over {partial.boxes} boxes: "
+                f"{message} Best proven so far on branch {getattr(partial, 'branch', '?')} over "
+                f"{partial.boxes} boxes: "
                 f"lambda_min >= {partial.lambda_min:.6g} kg, lambda_max <= {partial.lambda_max:.6g} kg, "
                 f"phi <= {partial.phi:.6g} kg, sigma_min(J) >= {partial.sigma_min_J:.4g}{unit} "
                 f"(gaps {gaps})."

@@ -237,7 +237,8 @@ class ProvenBounds:
             row("lambda_min", "kg", self.lambda_min, self.sampled_lambda_min, self.gap_lambda_min, ">="),
             row("lambda_max", "kg", self.lambda_max, self.sampled_lambda_max, self.gap_lambda_max, "<="),
             row("phi", "kg", self.phi, self.sampled_phi, self.gap_phi, "<="),
-            row("sigma_min_J", "m/rad", self.sigma_min_J, self.sampled_sigma_min_J, self.gap_sigma_min_J, ">="),
+            # J of a joint-space search is in m/rad; of the point model (q = x), dimensionless.
+            row("sigma_min_J", "m/rad" if self.coordinates == "joint" else "m/m", self.sigma_min_J, self.sampled_sigma_min_J, self.gap_sigma_min_J, ">="),
             f"  workspace    {list(w.lower)} .. {list(w.upper)} m, e_max = {self.e_max:g} m",
         ]
         if self.error_ball_inside is None:

@@ -8,6 +8,19 @@ and prints the result (or its JSON). Defaults come from the built-in default pro
 in :mod:`lyapforce.robots` (:data:`BRANCH_HELP`): ``worst`` bounds every branch that reaches
 the whole box and reports the worst case, with the branch of each extreme and one
 ``branches`` entry per branch in ``--json``.
+
+``--proof`` proves the bounds instead (:func:`lyapforce.proof.proven_bounds`): rigorous
+λ_m, λ_M, Φ and σ_min(J) over the box on the branch(es), by branch and bound in validated
+arithmetic, printed beside the sampled estimate with their relative gaps, the boxes and the
+time (``--json``: ``kind = "proven"``). ``--x-inf X,Y,Z`` checks that the error ball
+``‖x − x∞‖ ≤ e_max`` lies inside the box. Exit codes: 0 proven within ``--tol``; 2 bad input
+(also an unreachable box, a singularity, an error ball leaving the box); 3
+(:data:`EXIT_PROOF_INCOMPLETE`) a budget (``--time-limit``, ``--max-boxes``) ran out before
+every gap was within ``--tol``: the best proven bounds so far are printed (valid bounds,
+but looser than asked), never a sampled estimate in their place.
+
+The point model's bounds are exact closed forms (``kind = "guaranteed"``); its J = I has no
+σ_min(J) in m/rad to report.
 """
 
 from __future__ import annotations
@@ -18,15 +31,26 @@ from pathlib import Path
 import typer
 
 from ..bounds import DEFAULT_SAMPLES, compute_bounds
-from ..errors import SingularWorkspaceError, SpecError
+from ..errors import ProofBudgetError, SingularWorkspaceError, SpecError
 from ..limits import check_samples
-from ..robots import ARM_BRANCHES, SUGGESTED_WORKSPACES, WORST_BRANCH, load_robot
-from ..spec import RobotSpec, Workspace, default_problem, validate_branch
+from ..robots import ARM_BRANCHES, SUGGESTED_WORKSPACES, WORST_BRANCH, Robot, load_robot
+from ..spec import RobotSpec, Workspace, default_problem, to_dict, validate_branch
 from ._common import emit_json, fail, guarded
 
-__all__ = ["register", "parse_workspace", "parse_names", "parse_floats", "bounds_command"]
+__all__ = [
+    "register",
+    "parse_workspace",
+    "parse_names",
+    "parse_floats",
+    "bounds_command",
+    "EXIT_PROOF_INCOMPLETE",
+]
 
 ROBOTS = ("ur5", "panda", "puma560", "point")
+
+#: Exit code of ``bounds --proof`` when a budget ran out before the gap target (the best
+#: proven bounds so far are printed).
+EXIT_PROOF_INCOMPLETE = 3
 
 #: What ``--branch`` means (the geometric definition of :mod:`lyapforce.robots`).
 BRANCH_HELP = (
@@ -121,14 +145,44 @@ def bounds_command(
     seed: int = typer.Option(0, "--seed", min=0, help="Seed of the Sobol sequence (>= 0)."),
     safety_factor: float = typer.Option(1.0, "--safety-factor", help=">= 1: multiplies λ_M and Φ, divides λ_m."),
     no_refine: bool = typer.Option(False, "--no-refine", help="Skip the local refinement of the extremes."),
+    proof: bool = typer.Option(
+        False, "--proof", help="Prove the bounds (validated arithmetic) instead of estimating them."
+    ),
+    # Defaults: lyapforce.proof's (not imported here, so that --help stays light; a test
+    # checks that these texts quote them).
+    tol: float | None = typer.Option(
+        None, "--tol", help="--proof: relative gap target between proven and sampled values (> 0; default 0.05)."
+    ),
+    time_limit: float | None = typer.Option(
+        None, "--time-limit", help="--proof: budget in seconds, the sampled estimate included (> 0; default 120)."
+    ),
+    max_boxes: int | None = typer.Option(
+        None, "--max-boxes", help="--proof: budget in boxes evaluated (>= 1; default 20000)."
+    ),
+    x_inf: str | None = typer.Option(
+        None, "--x-inf", help="--proof: equilibrium X,Y,Z (m) whose error ball |x - x_inf| <= e_max must lie inside the box."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
-    """λ_m, λ_M and Φ of an arm over a workspace box (a sampled estimate), eqs. (28), (37).
+    """λ_m, λ_M and Φ of an arm over a workspace box, eqs. (28), (37).
 
-    By default every IK branch that reaches the box is bounded and the worst case reported.
+    A sampled estimate by default (exact closed forms for the point model); with --proof,
+    proven bounds beside the sampled ones. By default every IK branch that reaches the box
+    is bounded and the worst case reported. Exit code 3: --proof ran out of budget before
+    the gap target (the best proven bounds so far are printed).
     """
     check_samples(samples)
+    if proof and safety_factor != 1.0:
+        fail("--safety-factor is a margin for a sampled estimate; proven bounds need none (drop it or --proof).")
+    budget = {k: v for k, v in (("tol", tol), ("time_limit", time_limit), ("max_boxes", max_boxes))
+              if v is not None}
+    if not proof and (x_inf is not None or budget):
+        given = ", ".join(f"--{k.replace('_', '-')}" for k in ([*budget] + (["x_inf"] if x_inf else [])))
+        fail(f"{given} only appl{'ies' if ',' not in given else 'y'} to --proof; add --proof (or drop {given}).")
+    centre = parse_floats("--x-inf", x_inf) if x_inf is not None else None
+    if centre is not None and len(centre) != 3:
+        fail(f"--x-inf: expected three coordinates X,Y,Z (m), got {len(centre)}.")
     default = default_problem()
     if robot is not None and urdf is not None:
         fail("give either --robot or --urdf, not both.")
@@ -137,6 +191,11 @@ def bounds_command(
     if urdf is not None:
         if not frame:
             fail("--urdf needs --frame F (the operational frame).")
+        if workspace is None:
+            fail(
+                "--urdf needs --workspace XMIN:XMAX,YMIN:YMAX,ZMIN:ZMAX (m, in the arm's base frame): "
+                "the default problem's box belongs to the UR5 and says nothing about another arm."
+            )
         spec = RobotSpec(
             name="urdf",
             urdf=str(urdf),
@@ -175,6 +234,9 @@ def bounds_command(
         branch=dws.branch if branch is None else branch,
     )
     model = load_robot(spec)
+    if proof:
+        _prove(model, ws, spec, workspace, centre, budget, as_json)
+        return
     try:
         result = compute_bounds(
             model,
@@ -186,15 +248,52 @@ def bounds_command(
             show_progress=False if (quiet or as_json) else None,
         )
     except SingularWorkspaceError as exc:
-        hint = ""
-        if workspace is not None and spec.name in SUGGESTED_WORKSPACES:
-            lo, hi = SUGGESTED_WORKSPACES[spec.name]
-            box = ",".join(f"{a:g}:{b:g}" for a, b in zip(lo, hi, strict=True))
-            hint = f" For {spec.name}, a reachable box is --workspace {box}."
-        fail(f"{exc}{hint}")
+        fail(f"{exc}{_box_hint(spec, workspace)}")
         return
     if as_json:
         emit_json(result)
+    else:
+        typer.echo(result.summary())
+
+
+def _box_hint(spec: RobotSpec, workspace: str | None) -> str:
+    """A reachable box to suggest after a refused one, for a built-in with one."""
+    if workspace is None or spec.name not in SUGGESTED_WORKSPACES:
+        return ""
+    lo, hi = SUGGESTED_WORKSPACES[spec.name]
+    box = ",".join(f"{a:g}:{b:g}" for a, b in zip(lo, hi, strict=True))
+    return f" For {spec.name}, a reachable box is --workspace {box}."
+
+
+def _prove(
+    model: Robot,
+    ws: Workspace,
+    spec: RobotSpec,
+    workspace: str | None,
+    centre: tuple[float, ...] | None,
+    budget: dict[str, float],
+    as_json: bool,
+) -> None:
+    """``bounds --proof``: proven bounds beside the sampled ones, or the best proven so far."""
+    from ..proof import proven_bounds  # flint and the interval model: only when proving
+
+    try:
+        result = proven_bounds(model, ws, x_inf=centre, **budget)  # type: ignore[arg-type]
+    except SingularWorkspaceError as exc:
+        fail(f"{exc}{_box_hint(spec, workspace)}")
+        return
+    except ProofBudgetError as exc:
+        # Valid proven bounds, looser than asked: reported as such, never as a full proof.
+        if as_json and exc.partial is not None:
+            doc = to_dict(exc.partial)
+            doc.update(complete=False, error=str(exc))
+            emit_json(doc)
+        fail(f"{exc} Raise --time-limit or --max-boxes, or loosen --tol.", EXIT_PROOF_INCOMPLETE)
+        return
+    if as_json:
+        doc = to_dict(result)
+        doc["complete"] = True
+        emit_json(doc)
     else:
         typer.echo(result.summary())
 
@@ -203,5 +302,6 @@ def register(app: typer.Typer) -> None:
     """Add the ``bounds`` command to ``app``."""
     app.command(
         "bounds",
-        help="λ_m, λ_M and Φ of an arm over a workspace box (sampled estimate), eqs. (28), (37).",
+        help="λ_m, λ_M and Φ of an arm over a workspace box (sampled estimate, or proven with "
+        "--proof), eqs. (28), (37).",
     )(bounds_command)
