@@ -19,7 +19,7 @@ from lyapforce.robots import (
     example_robot_data_dir,
     ur5,
 )
-from lyapforce.spec import Workspace
+from lyapforce.spec import Workspace, default_problem
 
 runner = CliRunner()
 UR5_URDF = str(example_robot_data_dir() / "ur_description" / "urdf" / "ur5_robot.urdf")
@@ -74,6 +74,10 @@ def test_text_output_and_defaults() -> None:
 # The two routes build the same Pinocchio model; their IK solutions agree to ~1e-11 rad, so
 # every bound agrees to this relative tolerance (the refinement amplifies nothing beyond it).
 ROUTES_RTOL = 1e-9
+#: The default problem's box, as --workspace text.
+DEFAULT_BOX = ",".join(
+    f"{a}:{b}" for a, b in zip(default_problem().workspace.lower, default_problem().workspace.upper, strict=True)
+)
 EXTREMES = ("lambda_min", "lambda_max", "phi", "sigma_min_J")
 
 
@@ -81,7 +85,9 @@ EXTREMES = ("lambda_min", "lambda_max", "phi", "sigma_min_J")
 def ur5_both_routes() -> tuple[dict, dict]:
     """``bounds --json`` of the UR5 built-in and of its URDF, default branch (worst)."""
     lock = "wrist_1_joint,wrist_2_joint,wrist_3_joint"
-    code, out, err = _run("--urdf", UR5_URDF, "--frame", "tool0", "--lock", lock, "--samples", "32", "--json")
+    # A URDF needs its box named: the default problem's (the built-in UR5's default).
+    code, out, err = _run("--urdf", UR5_URDF, "--frame", "tool0", "--lock", lock, "--workspace", DEFAULT_BOX,
+                          "--samples", "32", "--json")
     assert code == 0, err
     code2, out2, err2 = _run("--robot", "ur5", "--samples", "32", "--json")
     assert code2 == 0, err2
@@ -159,7 +165,8 @@ def test_safety_factor_flag() -> None:
         (["--robot", "point", "--e-max", "-1"], "e_max: must be > 0"),
         (["--robot", "robby"], "unknown robot 'robby'"),
         (["--robot", "ur5", "--frame", "nope"], r"unknown frame 'nope'; valid frames are: .*tool0"),
-        (["--urdf", UR5_URDF, "--frame", "tool0", "--lock", "wrist_9"], r"unknown joint 'wrist_9'.*wrist_1_joint"),
+        (["--urdf", UR5_URDF, "--frame", "tool0", "--lock", "wrist_9", "--workspace", "0.3:0.5,-0.1:0.1,0.1:0.2"],
+         r"unknown joint 'wrist_9'.*wrist_1_joint"),
         (["--urdf", UR5_URDF], "needs --frame"),
         (["--robot", "ur5", "--urdf", UR5_URDF], "either --robot or --urdf"),
         (["--robot", "point", "--safety-factor", "0.5"], "safety_factor"),
