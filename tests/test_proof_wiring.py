@@ -73,6 +73,7 @@ def test_cli_proof_text_says_proven_and_checks_the_error_ball() -> None:
     assert code == 0, err
     assert out.startswith("proven bounds for ur5, branch right_down")
     assert "tolerance 20 %" in out and "error ball   not checked" in out
+    assert err.startswith("proving bounds for ur5 over the box (budget 120 s")  # no blank terminal
 
 
 def test_cli_proof_budget_exhausted_reports_partial_bounds_and_exit_code() -> None:
@@ -94,9 +95,9 @@ def test_cli_proof_budget_exhausted_reports_partial_bounds_and_exit_code() -> No
 @pytest.mark.parametrize(
     ("args", "match"),
     [
-        (["--x-inf", "0.4,0,0.1515"], "error ball"),  # the ball leaves the box at the top
+        (["--x-inf", "0.4,0,0.1515"], "--x-inf: the error ball"),  # the ball leaves the box at the top
         (["--x-inf", "0.4,0"], "three coordinates"),
-        (["--tol", "0"], "tol"),
+        (["--tol", "0"], "--tol: "),
         (["--safety-factor", "1.5"], "proven bounds need none"),
     ],
     ids=["ball-outside", "x-inf-short", "tol-zero", "safety-factor"],
@@ -226,3 +227,19 @@ def test_proof_errors_live_in_errors_and_stay_importable_from_proof() -> None:
     import lyapforce
 
     assert lyapforce.proven_bounds is proof.proven_bounds and lyapforce.ProvenBounds is proof.ProvenBounds
+
+
+@pytest.mark.slow
+def test_cli_proof_worst_case_lists_every_branch() -> None:
+    """``--branch worst`` (the default): the top level is the worst case over the branches listed."""
+    code, out, err = _run("--robot", "ur5", "--workspace", SMALL_BOX, "--e-max", SMALL_E_MAX, "--proof", "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["kind"] == "proven" and d["branch"] == "worst"
+    parts = d["branches"]
+    assert sorted(b["branch"] for b in parts) == sorted(("left_up", "left_down", "right_up", "right_down"))
+    assert d["lambda_min"] == min(b["lambda_min"] for b in parts)
+    assert d["lambda_max"] == max(b["lambda_max"] for b in parts)
+    assert d["phi"] == max(b["phi"] for b in parts)
+    for b in parts:
+        _encloses(b, {k: b["sampled_" + k] for k in ("lambda_min", "lambda_max", "phi", "sigma_min_J")})

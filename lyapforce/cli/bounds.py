@@ -235,7 +235,7 @@ def bounds_command(
     )
     model = load_robot(spec)
     if proof:
-        _prove(model, ws, spec, workspace, centre, budget, as_json)
+        _prove(model, ws, spec, workspace, centre, budget, as_json, quiet)
         return
     try:
         result = compute_bounds(
@@ -273,12 +273,23 @@ def _prove(
     centre: tuple[float, ...] | None,
     budget: dict[str, float],
     as_json: bool,
+    quiet: bool,
 ) -> None:
     """``bounds --proof``: proven bounds beside the sampled ones, or the best proven so far."""
-    from ..proof import proven_bounds  # flint and the interval model: only when proving
+    from ..proof import DEFAULT_MAX_BOXES, DEFAULT_TIME_LIMIT, proven_bounds  # only when proving
 
+    if not (quiet or as_json):
+        typer.echo(
+            f"proving bounds for {model.name} over the box (budget {budget.get('time_limit', DEFAULT_TIME_LIMIT):g} s, "
+            f"{budget.get('max_boxes', DEFAULT_MAX_BOXES):d} boxes)...",
+            err=True,
+        )
     try:
         result = proven_bounds(model, ws, x_inf=centre, **budget)  # type: ignore[arg-type]
+    except SpecError as exc:
+        if exc.field in ("x_inf", "tol", "time_limit", "max_boxes"):
+            fail(f"--{exc.field.replace('_', '-')}: {exc.message}")
+        raise
     except SingularWorkspaceError as exc:
         fail(f"{exc}{_box_hint(spec, workspace)}")
         return
