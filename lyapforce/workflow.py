@@ -163,9 +163,9 @@ def problem_bounds(problem: Problem, *, show_progress: bool | None = None) -> Pr
         For proven bounds that cannot be proved (budget, coverage, singularity); a budget
         error quotes the best proven bounds so far. There is no sampled fallback.
     """
-    result = plant_bounds_for(problem, show_progress=show_progress)
     if problem.bounds is None and problem.workspace is not None and problem.workspace.method == "proven":
-        return _proven_problem_bounds(problem, result)
+        return _proven_problem_bounds(problem, show_progress)
+    result = plant_bounds_for(problem, show_progress=show_progress)
     plant = problem.bounds if problem.bounds is not None else result.to_plant_bounds()
     return ProblemBounds(plant=plant, kind=BoundsKind(result.kind), result=result)
 
@@ -199,7 +199,7 @@ def error_ball_inside(ws: Workspace, x_inf: tuple[float, float, float]) -> bool:
     return all(lo <= x - ws.e_max and x + ws.e_max <= hi for lo, x, hi in zip(ws.lower, x_inf, ws.upper, strict=True))
 
 
-def _proven_problem_bounds(problem: Problem, sampled: BoundsResult) -> ProblemBounds:
+def _proven_problem_bounds(problem: Problem, show_progress: bool | None) -> ProblemBounds:
     """Proven bounds of a problem's robot over its workspace (``workspace.method = "proven"``)."""
     from .proof import proven_bounds
     from .robots import load_robot
@@ -216,6 +216,8 @@ def _proven_problem_bounds(problem: Problem, sampled: BoundsResult) -> ProblemBo
                 f"the box {list(ws.lower)} .. {list(ws.upper)} m, so bounds proven over the box do not "
                 "cover the motion; enlarge the box or lower workspace.e_max.",
             )
+    # The sampled estimate (shared with simulation_branch) guides the proof and is shown beside it.
+    sampled = plant_bounds_for(problem, show_progress=show_progress)
     proof = proven_bounds(load_robot(spec), ws, x_inf=ends[0], sampled=sampled)
     result = BoundsResult(
         lambda_min=proof.lambda_min,
