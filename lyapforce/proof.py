@@ -92,6 +92,7 @@ from .errors import (
 )
 from .robots import PinocchioRobot, PointRobot, Robot
 from .spec import PlantBounds, Workspace
+from .status import BoundsKind
 
 __all__ = [
     "PROVEN",
@@ -109,8 +110,8 @@ __all__ = [
 
 Vec3 = tuple[float, float, float]
 
-#: ``kind`` of bounds proved by :func:`proven_bounds`.
-PROVEN = "proven"
+#: ``kind`` of bounds proved by :func:`proven_bounds` (:class:`~lyapforce.status.BoundsKind`).
+PROVEN = BoundsKind.PROVEN
 #: ``branch`` value asking for the worst case over every branch reachable at the box centre.
 WORST = "worst"
 #: Default relative gap between each proven bound and the best attained value.
