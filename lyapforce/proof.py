@@ -81,9 +81,18 @@ from flint import arb, arb_mat
 from . import tolerances as tol_mod
 from ._intervals import ChainEvaluator, DMat, chain_from_pinocchio, down, hull, jet, up
 from .bounds import BoundsResult, compute_bounds, phi_unit
-from .errors import LyapforceError, RobotModelError, SingularWorkspaceError, SpecError
+from .errors import (
+    ProofBudgetError,
+    ProofCoverageError,
+    ProofError,
+    ProofSingularError,
+    RobotModelError,
+    SingularWorkspaceError,
+    SpecError,
+)
 from .robots import PinocchioRobot, PointRobot, Robot
 from .spec import PlantBounds, Workspace
+from .status import BoundsKind
 
 __all__ = [
     "PROVEN",
@@ -101,8 +110,8 @@ __all__ = [
 
 Vec3 = tuple[float, float, float]
 
-#: ``kind`` of bounds proved by :func:`proven_bounds`.
-PROVEN = "proven"
+#: ``kind`` of bounds proved by :func:`proven_bounds` (:class:`~lyapforce.status.BoundsKind`).
+PROVEN = BoundsKind.PROVEN
 #: ``branch`` value asking for the worst case over every branch reachable at the box centre.
 WORST = "worst"
 #: Default relative gap between each proven bound and the best attained value.
@@ -115,53 +124,6 @@ DEFAULT_TIME_LIMIT = 120.0
 _PHI_CELLS = 80  # sphere cells evaluated at most per box for the fine Φ bound
 _MIN_WIDTH_RTOL = 1e-6  # boxes are not split below this fraction of the initial box's largest edge
 _QUANTITIES = ("lambda_min", "lambda_max", "phi", "sigma_min_J")
-
-
-# --------------------------------------------------------------------------- errors
-class ProofError(LyapforceError):
-    """The bounds could not be proved as asked.
-
-    Attributes
-    ----------
-    partial : ProvenBounds or None
-        The best proven bounds reached before the failure (valid bounds, but not within
-        the requested gap), when there are any.
-    """
-
-    def __init__(self, message: str, *, partial: ProvenBounds | None = None) -> None:
-        self.partial = partial
-        if partial is not None:
-            message = (
-                f"{message} Best proven so far over {partial.boxes} boxes: "
-                f"lambda_min >= {partial.lambda_min:.6g} kg, lambda_max <= {partial.lambda_max:.6g} kg, "
-                f"phi <= {partial.phi:.6g} kg, sigma_min(J) >= {partial.sigma_min_J:.4g} m/rad "
-                f"(gaps {_gaps_text(partial)})."
-            )
-        super().__init__(message)
-
-
-class ProofBudgetError(ProofError, RuntimeError):
-    """The box or time budget ran out before every bound was within the tolerance."""
-
-
-class ProofCoverageError(ProofError, RobotModelError):
-    """Part of the box is not reachable on the branch (or within the joint limits)."""
-
-
-class ProofSingularError(ProofError, SingularWorkspaceError):
-    """σ_min(J) could not be bounded away from 0: the box touches or nears a singularity.
-
-    Attributes
-    ----------
-    x, q : (3,) tuple
-        The point (m) and configuration where it could not, and
-    sigma : float
-        σ_min(J) there, m/rad (floating point).
-    """
-
-    def __init__(self, message: str, *, x: Vec3, q: Vec3, sigma: float) -> None:
-        self.x, self.q, self.sigma = x, q, sigma
-        super().__init__(message)
 
 
 # --------------------------------------------------------------------------- result
@@ -276,7 +238,8 @@ class ProvenBounds:
             row("lambda_min", "kg", self.lambda_min, self.sampled_lambda_min, self.gap_lambda_min, ">="),
             row("lambda_max", "kg", self.lambda_max, self.sampled_lambda_max, self.gap_lambda_max, "<="),
             row("phi", "kg", self.phi, self.sampled_phi, self.gap_phi, "<="),
-            row("sigma_min_J", "m/rad", self.sigma_min_J, self.sampled_sigma_min_J, self.gap_sigma_min_J, ">="),
+            # J of a joint-space search is in m/rad; of the point model (q = x), dimensionless.
+            row("sigma_min_J", "m/rad" if self.coordinates == "joint" else "m/m", self.sigma_min_J, self.sampled_sigma_min_J, self.gap_sigma_min_J, ">="),
             f"  workspace    {list(w.lower)} .. {list(w.upper)} m, e_max = {self.e_max:g} m",
         ]
         if self.error_ball_inside is None:
@@ -288,12 +251,6 @@ class ProvenBounds:
             )
         lines.extend(f"  note: {n}" for n in self.notes)
         return "\n".join(lines)
-
-
-def _gaps_text(p: ProvenBounds) -> str:
-    return ", ".join(
-        f"{k} {100 * getattr(p, 'gap_' + k):.2f} %" for k in _QUANTITIES
-    )
 
 
 # --------------------------------------------------------------------------- eigenvalue bounds
