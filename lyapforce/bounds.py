@@ -202,19 +202,19 @@ class BoundsResult:
         """A few human-readable lines."""
         lines = [f"bounds for {self.robot} ({self.kind}, safety factor {self.safety_factor:g})"]
         if self.lambda_min is not None:
-            lines.append(f"  lambda_min  = {self.lambda_min:.6g} kg" + _at(self.lambda_min_at))
-        lines.append(f"  lambda_max  = {self.lambda_max:.6g} kg" + _at(self.lambda_max_at))
-        lines.append(f"  phi         = {self.phi:.6g} kg" + _at(self.phi_at))
+            lines.append(f"  λ_m      = {self.lambda_min:.6g} kg" + _at(self.lambda_min_at))
+        lines.append(f"  λ_M      = {self.lambda_max:.6g} kg" + _at(self.lambda_max_at))
+        lines.append(f"  Φ        = {self.phi:.6g} kg" + _at(self.phi_at))
         if self.sigma_min_J is not None:
-            lines.append(f"  sigma_min_J = {self.sigma_min_J:.4g} m/rad" + _at(self.sigma_min_J_at))
+            lines.append(f"  σ_min(J) = {self.sigma_min_J:.4g} m/rad" + _at(self.sigma_min_J_at))
         if self.workspace is not None:
             w = self.workspace
             lines.append(
-                f"  workspace   = {list(w.lower)} .. {list(w.upper)} m, e_max = {w.e_max:g} m, "
+                f"  workspace = {list(w.lower)} .. {list(w.upper)} m, e_max = {w.e_max:g} m, "
                 f"branch {w.branch}; {self.samples} samples, {self.evaluations} evaluations"
             )
         if len(self.branches) > 1 or self.unreachable_branches:
-            lines.append("  per branch:   lambda_min   lambda_max   phi          sigma_min_J")
+            lines.append("  per branch:   λ_m (kg)     λ_M (kg)     Φ (kg)       σ_min(J)")
             for b in self.branches:
                 lines.append(
                     f"    {b.name:<11} {b.lambda_min:<12.6g} {b.lambda_max:<12.6g} {b.phi:<12.6g} "
@@ -449,8 +449,9 @@ def compute_bounds(
         at_centre = robot.ik_solutions(0.5 * (lo + hi))
         missed = [b for b in names if b not in at_centre]
         names = tuple(b for b in names if b in at_centre)
-    with progress_bar(len(names) * (n + refine_starts), f"bounds {robot.name}", show=show_progress) as bar:
+    with progress_bar(len(names) * (n + refine_starts), f"bounds {robot.name}: sampling", show=show_progress) as bar:
         for name in names:
+            bar.stage(f"bounds {robot.name}: branch {name}")
             ev = _Evaluator(robot, workspace, name)
             try:
                 found.append(_bound_branch(ev, pts, lo, hi, refine, sf, bar))

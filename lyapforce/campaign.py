@@ -347,10 +347,9 @@ def _success(metrics: SimulationMetrics) -> bool:
 
 
 CRITERIA = (
-    "not diverged, final |f_n - f_dn| <= FINAL_FORCE_RTOL * max(f_dn, 1 N) "
-    f"(FINAL_FORCE_RTOL = {tol.FINAL_FORCE_RTOL:g}) and final ||x - x_inf|| <= "
-    f"FINAL_POSITION_ATOL = {tol.FINAL_POSITION_ATOL:g} m, with x_inf from eq. (12) for the "
-    "run's own stiffness and plane"
+    f"not diverged, final |f_n − f_dn| ≤ {tol.FINAL_FORCE_RTOL:g} · max(f_dn, 1 N) and final "
+    f"‖x − x_inf‖ ≤ {tol.FINAL_POSITION_ATOL:g} m, with x_inf from eq. (12) for the run's own "
+    "stiffness and plane"
 )
 
 

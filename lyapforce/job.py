@@ -515,7 +515,8 @@ def _runs_stage(
     assert problem.robot is not None  # _simulation_problem supplies one
     robot = load_robot(problem.robot)
     out = []
-    for scenario, controller in (("contact", "paper"), ("contact", "full"), ("unplanned", "paper")):
+    for i, (scenario, controller) in enumerate((("contact", "paper"), ("contact", "full"), ("unplanned", "paper"))):
+        progress.stage(f"main job: simulation {i + 1}/3 ({scenario}, {controller} controller)")
         res = simulate(
             problem,
             gains,
@@ -728,23 +729,27 @@ def run_job(
         source = f"problem {problem.name!r} (built in Python)"
     notes: list[str] = []
     timings: list[tuple[str, float]] = []
-    with progress_bar(len(STAGES) + 2, "main job", show=show_progress) as bar:
+    with progress_bar(len(STAGES) + 2, "main job: bounds", show=show_progress) as bar:
         given_bounds = None if designed is None else designed.bounds
         pbounds = _timed(timings, "bounds", lambda: _bounds_stage(problem, notes, given_bounds))
         pb = pbounds.plant
         bar.advance()
+        bar.stage("main job: derivation of the conditions")
         derivation = _timed(timings, "derivation", _derivation_stage)
         bar.advance()
+        bar.stage("main job: design (ρ search)")
         made = _timed(timings, "design", lambda: _design_stage(problem, pbounds, notes, designed))
         decay = _decay_rate(problem, made)
         bar.advance()
         # Stage 4: the certificate's own re-check (lyapforce.conditions) decides "certified".
+        bar.stage("main job: certificate re-check")
         failures = _timed(timings, "certificate", lambda: tuple(certificate_failures(made.check.certificate)))
         bar.advance()
         if made.certified == bool(failures):
             notes.append("The check's verdict and the certificate's re-check disagree; the report trusts the re-check.")
         sim_problem = _simulation_problem(problem, notes)
         # The simulations use the workflow's ρ (None when not certified), as `lyapforce simulate`.
+        bar.stage("main job: simulations")
         runs = _timed(
             timings, "simulations", lambda: _runs_stage(sim_problem, made.gains, made.rho, settings, bar)
         )
@@ -754,12 +759,15 @@ def run_job(
             notes.append(QUICK_MODE_NOTE)
         elif any(r.controller == "full" and not r.converged for r in runs):
             notes.append(FULL_COMPENSATION_NOTE)
+        bar.stage("main job: campaign")
         campaign = _timed(
             timings, "campaign", lambda: _campaign_stage(sim_problem, made.gains, made.rho, settings),
         )
         bar.advance()
+        bar.stage("main job: region of certified gains")
         region = _timed(timings, "region", lambda: _region_stage(problem, pb, made.gains, settings))
         bar.advance()
+        bar.stage("main job: beyond the theorem (linearised, polytopic, sampled-data)")
         beyond = _timed(
             timings, "beyond", lambda: _beyond_stage(problem, pb, made.gains, region, settings, pbounds.kind)
         )

@@ -92,15 +92,16 @@ RATE_BACKOFF = 0.1
 
 #: What :func:`tune` maximises, stated exactly (printed by ``lyapforce tune``).
 OBJECTIVE = (
-    "Lexicographic. (i) Maximise the certified force-loop rate omega = k_I/(1+k_F) [1/s] "
-    "subject to: the LMIs Q38 >= eps*Diag, P40_xe(beta = gamma*lambda_M) >= eps*Diag, "
-    "P40_xe(beta = lambda_m) >= eps*Diag, P40_s >= eps*Diag (eps = SYNTHESIS_LMI_MARGIN), "
-    "with lambda_M and Phi multiplied by gamma = design.robustness_min, and every gain in its "
-    "limits (k_I >= limits.ki.min > 0). (ii) Fix omega = (1 - RATE_BACKOFF)*omega* (omega* itself "
-    "when the gain limits, not the LMIs, cap it) and choose rho "
-    "and the gains maximising the scaled dissipation margin lambda_min(D^-1 Q38 D^-1), "
-    "D = diag(1, rho), at the nominal bounds [N s/m]. (iii) At that rho, keeping that margin "
-    "(to 1e-6), take the smallest k_F (least force-noise gain, best-damped stiff contact mode)."
+    "Lexicographic. (i) Maximise the certified force-loop rate ω = k_I/(1+k_F) [1/s] subject to "
+    "the matrix inequalities of (38) and (40) holding with the design margin "
+    f"ε = {SYNTHESIS_LMI_MARGIN:g} (each matrix M ⪰ ε·Diag(M), for β = γλ_M and β = λ_m in "
+    "(40)), with λ_M and Φ multiplied by γ = design.robustness_min, and every gain in its "
+    "limits (k_I >= limits.ki.min > 0). (ii) Fix ω at "
+    f"{100 * (1 - RATE_BACKOFF):g} % of that largest rate ω* (ω* itself when the gain limits, "
+    "not the inequalities, cap it) and choose ρ and the gains maximising the scaled dissipation "
+    "margin λ_min(D⁻¹ Q38 D⁻¹), D = diag(1, ρ), at the nominal bounds [N·s/m]. (iii) At that ρ, "
+    "keeping that margin (to 1e-6), take the smallest k_F (least force-noise gain, best-damped "
+    "stiff contact mode)."
 )
 
 #: The distance :func:`repair` minimises, stated exactly.
@@ -1061,10 +1062,10 @@ def _diagnose(cnt: _Counter, bounds: PlantBounds, limits: GainLimits, gamma: flo
             head = (
                 f"the limits admit gains that pass the certificate — e.g. {g} at ρ = {r_small:.6g} 1/s "
                 f"(lyapforce check certifies them) — but only with less room than the design margin "
-                f"ε = {_EPS:g} (SYNTHESIS_LMI_MARGIN: tune and repair require every LMI of (38), (40) as "
-                "M ⪰ ε·Diag(M), so that the numpy certificate passes robustly)."
+                f"ε = {_EPS:g} (tune and repair require every matrix inequality of (38), (40) as "
+                "M ⪰ ε·Diag(M), so that the numeric certificate passes robustly)."
             )
-            blocking.append("SYNTHESIS_LMI_MARGIN")
+            blocking.append("design margin ε")
     # (2) a fixed design.rho
     if rho is not None and feasible(limits, gamma, None):
         lo, _ = _rate_range(limits)

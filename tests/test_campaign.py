@@ -78,7 +78,9 @@ def test_summary_counts_and_worst_values():
     assert sm.worst_settling_time == pytest.approx(2.5)
     assert sm.unsettled == 1
     assert sm.max_contact_losses == 1
-    assert "FINAL_POSITION_ATOL" in sm.criteria
+    # the criteria state the tolerances by value, in words (no constant names, issue 15 item 6)
+    assert f"≤ {tol.FINAL_POSITION_ATOL:g} m" in sm.criteria
+    assert f"≤ {tol.FINAL_FORCE_RTOL:g} · max(f_dn, 1 N)" in sm.criteria
 
 
 def dataclass_replace(obj, **kw):

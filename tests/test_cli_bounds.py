@@ -65,7 +65,7 @@ def test_builtin_arms_give_bounds(args: list[str]) -> None:
 def test_text_output_and_defaults() -> None:
     code, out, _ = _run("--robot", "point", "--quiet", "--samples", "16")
     assert code == 0
-    assert "lambda_max" in out and "sampled estimate" in out
+    assert "λ_M" in out and "sampled estimate" in out  # the text symbols of every command
     assert "[0.3, -0.1, 0.1] .. [0.5, 0.1, 0.2]" in out  # the default problem's box
 
 

@@ -205,13 +205,25 @@ def test_repair_with_problem_file_text():
     ("args", "message"),
     [
         ([*BAD], "PROBLEM.toml or both"),
-        ([POINT, *BAD, *BOUNDS], "not both"),
+        ([POINT, *BAD, "--lambda-max", "6"], None),
         ([*BAD, *BOUNDS, "--norm", "l7"], "norm"),
         ([*BAD, *BOUNDS, "--robustness", "0.5"], "robustness"),
     ],
-    ids=["no-bounds", "both", "bad-norm", "robustness<1"],
+    ids=["no-bounds", "half-bounds-kept", "bad-norm", "robustness<1"],
 )
 def test_repair_bad_input(args, message):
     res = run(["repair", *args])
+    if message is None:  # one bound flag over a problem's [bounds] table: the other is kept
+        assert res.exit_code == 0, res.output
+        return
     assert res.exit_code == 2
     assert message in res.output and "Traceback" not in res.output
+
+
+def test_bound_flags_override_the_problem_files_bounds():
+    """The one grammar: a problem file and bound flags together, the flags win (issue 15 item 4)."""
+    res = run(["repair", POINT, *BAD, "--lambda-max", "7.5", "--phi", "3", "--json"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert doc["check"]["bounds"]["lambda_max"] == 7.5 and doc["check"]["bounds"]["phi"] == 3.0
+    assert doc["check"]["bounds"]["lambda_min"] == 2.0  # the problem's, not overridden

@@ -585,7 +585,7 @@ def test_infeasible_only_by_the_design_margin_says_so():
         syn.tune(b, one, stiffness=(5e3, 5e4), design=DesignSpec(1.0))
     err = info.value
     assert "no gains within the limits are certified" not in str(err)
-    assert "SYNTHESIS_LMI_MARGIN" in err.blocking and "SYNTHESIS_LMI_MARGIN" in str(err)
+    assert "design margin ε" in err.blocking and f"ε = {SYNTHESIS_LMI_MARGIN:g}" in str(err)
 
 
 def test_infeasible_fixed_rho_names_design_rho_and_the_range_works(point_mass):

@@ -25,6 +25,8 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # Plain click help: typer's rich help prints a flag as `--json <bool>`; click's shows it as a flag.
+    rich_markup_mode=None,
 )
 
 for _name in COMMAND_MODULES:

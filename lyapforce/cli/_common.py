@@ -9,24 +9,46 @@ import sys
 import warnings
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Annotated, Any, TypeVar
 
 import numpy as np
 import typer
 
 from .._io import OutputError
 from ..errors import LyapforceError, SolverInaccurateWarning
+from ..format import fmt
 from ..spec import Problem, default_problem, load_problem, to_dict
 
 __all__ = [
     "guarded", "emit_json", "fail", "load_problem_arg", "output_path", "USAGE_ERROR", "INTERRUPTED",
-    "BROKEN_PIPE",
+    "BROKEN_PIPE", "num", "ProblemArg", "KpOpt", "KdOpt", "KfOpt", "KiOpt", "LambdaMaxOpt", "PhiOpt",
+    "LambdaMinOpt", "KMinOpt", "KMaxOpt", "JsonFlag", "QuietFlag", "gain_flags", "with_overrides",
+    "bound_flags_given", "design_json",
 ]
 
 #: Exit code for usage and input errors (bad flags, bad values, bad files).
 USAGE_ERROR = 2
 
 F = TypeVar("F", bound=Callable[..., Any])
+
+
+def num(value: float | int | bool | None, unit: str = "", sig: int = 6) -> str:
+    """A number as the command line prints it: :func:`lyapforce.format.fmt`, plain style.
+
+    Parameters
+    ----------
+    value : float, int, bool or None
+        The number.
+    unit : str
+        Appended after a space.
+    sig : int
+        Significant digits (6: a printed gain can be pasted back as a flag).
+
+    Returns
+    -------
+    str
+    """
+    return fmt(value, sig, unit=unit, plain=True)
 
 
 def fail(message: str, code: int = USAGE_ERROR) -> None:
@@ -189,3 +211,132 @@ def output_path(path: Path | None, field: str, suffixes: tuple[str, ...]) -> Pat
     except OutputError as exc:
         raise SpecError(field, str(exc)) from None
     return path
+
+
+# --- The one grammar of the analysis commands -------------------------------------------------
+# check, tune, repair, simulate, campaign and report take the same optional PROBLEM argument and
+# the same gain and bound overrides, declared once here so that their names and help cannot drift.
+
+#: The optional problem file, the first argument of every analysis command.
+ProblemArg = Annotated[
+    Path | None,
+    typer.Argument(
+        help="TOML problem file; the built-in default (UR5 on a table) when omitted.", show_default=False,
+    ),
+]
+KpOpt = Annotated[float | None, typer.Option("--kp", help="Position gain k_P, N/m (overrides the problem's gains).")]
+KdOpt = Annotated[float | None, typer.Option("--kd", help="Damping k_D, N·s/m (overrides the problem's gains).")]
+KfOpt = Annotated[float | None, typer.Option("--kf", help="Force gain k_F, dimensionless (overrides the problem's gains).")]
+KiOpt = Annotated[float | None, typer.Option("--ki", help="Integral force gain k_I, 1/s (overrides the problem's gains).")]
+LambdaMaxOpt = Annotated[
+    float | None, typer.Option("--lambda-max", help="λ_M, largest eigenvalue bound of B, kg (overrides the problem's bounds)."),
+]
+PhiOpt = Annotated[float | None, typer.Option("--phi", help="Φ of (28), kg (overrides the problem's bounds).")]
+LambdaMinOpt = Annotated[
+    float | None, typer.Option("--lambda-min", help="λ_m, smallest eigenvalue bound of B, kg (overrides the problem's bounds)."),
+]
+KMinOpt = Annotated[float | None, typer.Option("--k-min", help="Smallest environment stiffness, N/m (with --k-max).")]
+KMaxOpt = Annotated[float | None, typer.Option("--k-max", help="Largest environment stiffness, N/m (with --k-min).")]
+JsonFlag = Annotated[bool, typer.Option("--json", help="Print the result as JSON.")]
+QuietFlag = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars or notes.")]
+
+
+def gain_flags(kp: float | None, kd: float | None, kf: float | None, ki: float | None) -> dict[str, float]:
+    """The gains given on the command line, ``{"kp": ...}`` for those present."""
+    return {k: float(v) for k, v in (("kp", kp), ("kd", kd), ("kf", kf), ("ki", ki)) if v is not None}
+
+
+def bound_flags_given(lambda_max: float | None, phi: float | None, lambda_min: float | None) -> bool:
+    """Whether any bound override was given."""
+    return any(v is not None for v in (lambda_max, phi, lambda_min))
+
+
+def with_overrides(
+    problem: Problem,
+    *,
+    lambda_max: float | None = None,
+    phi: float | None = None,
+    lambda_min: float | None = None,
+    k_min: float | None = None,
+    k_max: float | None = None,
+) -> Problem:
+    """The problem with the bound and stiffness flags put in place of its own values.
+
+    Bound flags replace the problem's ``[bounds]`` table (the robot, if any, is then only
+    simulated, not bounded); a bound not given is taken from the table, and without a table
+    both ``--lambda-max`` and ``--phi`` are needed. ``--k-min``/``--k-max`` replace the
+    environment's stiffness range and come together.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem as read.
+    lambda_max, phi, lambda_min : float, optional
+        Bound flags, kg.
+    k_min, k_max : float, optional
+        Stiffness range flags, N/m.
+
+    Returns
+    -------
+    Problem
+        Validated again by its constructor (a bad value names its flag's field).
+
+    Raises
+    ------
+    SpecError
+        Half a stiffness range, or bounds missing λ_M or Φ.
+    """
+    from dataclasses import replace
+
+    from ..errors import SpecError
+    from ..spec import PlantBounds
+
+    if (k_min is None) != (k_max is None):
+        raise SpecError(
+            "--k-min/--k-max",
+            "give both (the stiffness range, N/m); for a single stiffness give the same value twice.",
+        )
+    if k_min is not None:
+        problem = replace(problem, environment=replace(problem.environment, stiffness_min=k_min, stiffness_max=k_max))
+    if bound_flags_given(lambda_max, phi, lambda_min):
+        table = problem.bounds
+        lm = lambda_max if lambda_max is not None else (None if table is None else table.lambda_max)
+        ph = phi if phi is not None else (None if table is None else table.phi)
+        if lm is None or ph is None:
+            raise SpecError(
+                "--lambda-max/--phi", "give both (or a problem file with a [bounds] table to take the other from)."
+            )
+        lmin = lambda_min if lambda_min is not None else (None if table is None else table.lambda_min)
+        problem = replace(problem, bounds=PlantBounds(lambda_max=lm, phi=ph, lambda_min=lmin, source="command line"))
+    return problem
+
+
+def design_json(run: Any) -> dict[str, Any]:
+    """The provenance keys every command's JSON shares, built from a :class:`~lyapforce.workflow.Design`.
+
+    Keys: ``problem`` (its name), ``bounds`` (λ_m, λ_M, Φ in kg, their ``source`` and ``kind``,
+    the same ``kind`` as ``lyapforce bounds --json``), ``gains``, ``gain_source``, ``rho``,
+    ``certified``, ``scope`` (what the verdict covers), ``sample_period_status``, ``sampled``.
+
+    Parameters
+    ----------
+    run : Design
+        The design.
+
+    Returns
+    -------
+    dict
+    """
+    from ..status import theorem_scope
+
+    return {
+        "problem": run.problem.name,
+        "bounds": {**to_dict(run.plant), "kind": str(run.bounds.kind)},
+        "gains": to_dict(run.gains),
+        "gain_source": str(run.source),
+        "rho": run.rho,
+        "certified": run.certified,
+        "scope": to_dict(theorem_scope(run.bounds.kind)),
+        "sample_period_status": str(run.sample_period),
+        "sampled": None if run.sampled is None else to_dict(run.sampled),
+    }

@@ -7,7 +7,7 @@ stderr, no traceback).
 
 from __future__ import annotations
 
-import math
+from typing import Annotated
 
 import typer
 
@@ -15,7 +15,29 @@ from ..closedloop import LAMBDA_MIN_ASSUMED_NOTE
 from ..conditions import CheckResult, check
 from ..spec import Gains, PlantBounds, positive_number, to_dict
 from ..status import LINEAR_SEARCH_ANY_SPD, BoundsKind, theorem_scope
-from ._common import emit_json, fail, guarded
+from ..workflow import GAIN_NAMES, problem_bounds
+from ._common import (
+    JsonFlag,
+    KdOpt,
+    KfOpt,
+    KiOpt,
+    KMaxOpt,
+    KMinOpt,
+    KpOpt,
+    LambdaMaxOpt,
+    LambdaMinOpt,
+    PhiOpt,
+    ProblemArg,
+    QuietFlag,
+    bound_flags_given,
+    emit_json,
+    fail,
+    gain_flags,
+    guarded,
+    load_problem_arg,
+    num,
+    with_overrides,
+)
 
 __all__ = ["register", "check_command", "render_check", "check_json", "render_headline",
            "repair_command_line", "EXIT_CERTIFIED", "EXIT_NOT_CERTIFIED"]
@@ -36,9 +58,6 @@ CONDITION_TEXT = {
 SLACK_UNITS = {"41": "N·s/m", "42": "1/s", "43": "N/m"}
 
 
-def _g(v: float) -> str:
-    return "inf" if math.isinf(v) else f"{v:.6g}"
-
 
 def render_check(res: CheckResult) -> str:
     """Human-readable summary of a :class:`~lyapforce.conditions.CheckResult`.
@@ -54,39 +73,39 @@ def render_check(res: CheckResult) -> str:
     """
     g, b = res.gains, res.bounds
     lines = [
-        f"gains: k_P = {_g(g.kp)} N/m, k_D = {_g(g.kd)} N·s/m, k_F = {_g(g.kf)}, k_I = {_g(g.ki)} 1/s",
-        f"bounds: λ_M = {_g(b.lambda_max)} kg, Φ = {_g(b.phi)} kg"
-        + ("" if b.lambda_min is None else f", λ_m = {_g(b.lambda_min)} kg"),
+        f"gains: k_P = {num(g.kp)} N/m, k_D = {num(g.kd)} N·s/m, k_F = {num(g.kf)}, k_I = {num(g.ki)} 1/s",
+        f"bounds: λ_M = {num(b.lambda_max)} kg, Φ = {num(b.phi)} kg"
+        + ("" if b.lambda_min is None else f", λ_m = {num(b.lambda_min)} kg"),
         "",
         f"verdict: {'CERTIFIED' if res.certified else 'NOT certified'}",
         "ρ window: "
-        + ("empty" if res.rho_interval is None else f"({_g(res.rho_interval[0])}, {_g(res.rho_interval[1])}) 1/s"),
-        f"ρ used: {_g(res.rho)} 1/s ({res.rho_rule})",
+        + ("empty" if res.rho_interval is None else f"({num(res.rho_interval[0])}, {num(res.rho_interval[1])}) 1/s"),
+        f"ρ used: {num(res.rho)} 1/s ({res.rho_rule})",
         "",
         "eq    holds  slack                relative  condition",
     ]
     for eq, c in res.conditions.items():
         lines.append(
-            f"({eq})  {'yes' if c.holds else 'NO':<6} {_g(c.slack) + ' ' + SLACK_UNITS[eq]:<20} "
+            f"({eq})  {'yes' if c.holds else 'NO':<6} {num(c.slack) + ' ' + SLACK_UNITS[eq]:<20} "
             f"{c.relative_slack:<9.4g} {CONDITION_TEXT[eq]}"
         )
     m = res.margins
     lines += [
         "",
-        f"dissipation margin μ = λ_min(Q38 ⊗ I3) = {_g(m.dissipation)} (mixed units)",
-        f"scaled dissipation μ_s = λ_min(D⁻¹Q38D⁻¹), D = diag(1, ρ): {_g(m.dissipation_scaled)} N·s/m",
-        f"robustness γ* (λ_M and Φ may both grow by this factor): {_g(m.robustness)}",
+        f"dissipation margin μ = λ_min(Q38 ⊗ I3) = {num(m.dissipation)} (mixed units)",
+        f"scaled dissipation μ_s = λ_min(D⁻¹Q38D⁻¹), D = diag(1, ρ): {num(m.dissipation_scaled)} N·s/m",
+        f"robustness γ* (λ_M and Φ may both grow by this factor): {num(m.robustness)}",
         "",
-        f"certificate (numpy eigvalsh; passes when λ_min(D^-1/2 M D^-1/2) >= {res.certificate.rtol:g}, "
+        f"certificate (numpy eigvalsh; passes when λ_min(D^-1/2 M D^-1/2) >= {num(res.certificate.rtol)}, "
         "D = diag(M)):",
     ]
     scaled = res.certificate.scaled_eigenvalues
     for name, ev in res.certificate.eigenvalues.items():
         se = scaled.get(name)
-        tail = f", scaled λ_min = {se[0]:.6g}" if se is not None and len(se) else ", diagonal not > 0"
-        lines.append(f"  {name:<22} λ_min = {ev[0]:.6g}, λ_max = {ev[-1]:.6g}{tail}")
+        tail = f", scaled λ_min = {num(se[0])}" if se is not None and len(se) else ", diagonal not > 0"
+        lines.append(f"  {name:<22} λ_min = {num(ev[0])}, λ_max = {num(ev[-1])}{tail}")
     for name, c in res.certificate.sdot_coefficient.items():
-        lines.append(f"  ṡ_n² coefficient at {name}: {c:.6g}")
+        lines.append(f"  ṡ_n² coefficient at {name}: {num(c)}")
     if res.reason:
         lines += ["", f"why not certified: {res.reason}"]
     return "\n".join(lines)
@@ -108,17 +127,17 @@ def repair_command_line(res: CheckResult, stiffness: tuple[float, float] | None 
     """
     g, b = res.gains, res.bounds
     line = (
-        f"lyapforce repair --kp {_g(g.kp)} --kd {_g(g.kd)} --kf {_g(g.kf)} --ki {_g(g.ki)} "
-        f"--lambda-max {_g(b.lambda_max)} --phi {_g(b.phi)}"
+        f"lyapforce repair --kp {num(g.kp)} --kd {num(g.kd)} --kf {num(g.kf)} --ki {num(g.ki)} "
+        f"--lambda-max {num(b.lambda_max)} --phi {num(b.phi)}"
     )
     if b.lambda_min is not None:
-        line += f" --lambda-min {_g(b.lambda_min)}"
+        line += f" --lambda-min {num(b.lambda_min)}"
     if stiffness is not None:
-        line += f" --k-min {_g(stiffness[0])} --k-max {_g(stiffness[1])}"
+        line += f" --k-min {num(stiffness[0])} --k-max {num(stiffness[1])}"
     return line
 
 
-def render_headline(res: CheckResult, lin=None, stiffness=None) -> str:  # noqa: ANN001 - lazily imported types
+def render_headline(res: CheckResult, lin=None, stiffness=None, *, kind: BoundsKind = BoundsKind.GIVEN) -> str:  # noqa: ANN001
     """The verdict with its scope and, when not certified, what the linearised loop does and how to repair.
 
     Parameters
@@ -129,6 +148,8 @@ def render_headline(res: CheckResult, lin=None, stiffness=None) -> str:  # noqa:
         The linearised verdict over the ranges (None when no stiffness range was given).
     stiffness : (float, float), optional
         The stiffness range, N/m.
+    kind : BoundsKind
+        How the bounds were obtained (the verdict's scope depends on it).
 
     Returns
     -------
@@ -137,7 +158,7 @@ def render_headline(res: CheckResult, lin=None, stiffness=None) -> str:  # noqa:
     verdict = "CERTIFIED" if res.certified else "NOT certified"
     lines = [
         f"verdict: {verdict} (exit code {EXIT_CERTIFIED if res.certified else EXIT_NOT_CERTIFIED})",
-        f"  scope: {theorem_scope(BoundsKind.GIVEN).describe()}",
+        f"  scope: {theorem_scope(kind).describe()}",
     ]
     if not res.certified:
         if lin is None:
@@ -145,7 +166,7 @@ def render_headline(res: CheckResult, lin=None, stiffness=None) -> str:  # noqa:
         else:
             state = "stable" if lin.stable else "UNSTABLE"
             lines.append(
-                f"  linearised loop over the ranges: {state} (max Re λ = {_g(lin.max_real_part)} 1/s; "
+                f"  linearised loop over the ranges: {state} (max Re λ = {num(lin.max_real_part)} 1/s; "
                 f"{LINEAR_SEARCH_ANY_SPD.short()})"
             )
         lines.append(f"  nearest certified gains: {repair_command_line(res, stiffness)}")
@@ -174,28 +195,58 @@ def check_json(res: CheckResult) -> dict:
 
 @guarded
 def check_command(
-    kp: float = typer.Option(..., "--kp", help="Position stiffness k_P, N/m (> 0)."),
-    kd: float = typer.Option(..., "--kd", help="Damping k_D, N·s/m (> 0)."),
-    kf: float = typer.Option(..., "--kf", help="Proportional force gain k_F (>= 0)."),
-    ki: float = typer.Option(..., "--ki", help="Integral force gain k_I, 1/s (> 0)."),
-    lambda_max: float = typer.Option(..., "--lambda-max", help="λ_M, largest eigenvalue bound of B, kg."),
-    phi: float = typer.Option(..., "--phi", help="Φ of (28), kg (>= 0)."),
-    lambda_min: float | None = typer.Option(None, "--lambda-min", help="λ_m, smallest eigenvalue bound of B, kg."),
-    rho: float | None = typer.Option(None, "--rho", help="Use this ρ (1/s) instead of the rule."),
-    k_min: float | None = typer.Option(None, "--k-min", help="Smallest environment stiffness, N/m."),
-    k_max: float | None = typer.Option(None, "--k-max", help="Largest environment stiffness, N/m."),
-    as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+    problem: ProblemArg = None,
+    kp: KpOpt = None,
+    kd: KdOpt = None,
+    kf: KfOpt = None,
+    ki: KiOpt = None,
+    lambda_max: LambdaMaxOpt = None,
+    phi: PhiOpt = None,
+    lambda_min: LambdaMinOpt = None,
+    rho: Annotated[float | None, typer.Option("--rho", help="Use this ρ (1/s) instead of the rule.")] = None,
+    k_min: KMinOpt = None,
+    k_max: KMaxOpt = None,
+    as_json: JsonFlag = False,
+    quiet: QuietFlag = False,
 ) -> None:
     """Check gains against the derived conditions (41)-(43): verdict, ρ window, slacks, margins.
+
+    Gains: the flags, else the problem's [gains]. Bounds: --lambda-max/--phi, else the
+    problem's [bounds] or those computed from its robot and workspace. Stiffness range:
+    --k-min/--k-max, else a given problem file's.
 
     Exit code: 0 when the gains are certified, 1 when they are valid input but not certified,
     2 on bad input.
     """
-    gains = Gains(kp=kp, kd=kd, kf=kf, ki=ki)
-    bounds = PlantBounds(lambda_max=lambda_max, phi=phi, lambda_min=lambda_min)
-    if (k_min is None) != (k_max is None):
-        fail("give both --k-min and --k-max (the stiffness range, N/m); for a single stiffness give the same value twice.")
-    stiffness = None if k_min is None else (k_min, k_max)
+    given = gain_flags(kp, kd, kf, ki)
+    bound_flags = bound_flags_given(lambda_max, phi, lambda_min)
+    if problem is None and not bound_flags:
+        fail("give a PROBLEM.toml or both --lambda-max and --phi (the plant bounds, kg).")
+    if problem is None:
+        if lambda_max is None or phi is None:
+            fail("give both --lambda-max and --phi (the plant bounds, kg), or a PROBLEM.toml.")
+        bounds = PlantBounds(lambda_max=lambda_max, phi=phi, lambda_min=lambda_min)
+        kind = BoundsKind.GIVEN
+        if (k_min is None) != (k_max is None):
+            fail("give both --k-min and --k-max (the stiffness range, N/m); for a single stiffness give the same value twice.")
+        stiffness = None if k_min is None else (k_min, k_max)
+        table = None
+    else:
+        prob = with_overrides(load_problem_arg(problem), lambda_max=lambda_max, phi=phi,
+                              lambda_min=lambda_min, k_min=k_min, k_max=k_max)
+        pb = problem_bounds(prob, show_progress=False if (quiet or as_json) else None)
+        bounds, kind = pb.plant, pb.kind
+        env = prob.environment
+        stiffness = (env.stiffness_min, env.stiffness_max)
+        table = prob.gains
+        if rho is None:
+            rho = prob.design.rho
+    if table is not None:
+        given = {**to_dict(table), **given}
+    missing = [f"--{k}" for k in GAIN_NAMES if k not in given]
+    if missing:
+        fail(f"give {', '.join(missing)} (or a problem file with a [gains] table): the gains to check.")
+    gains = Gains(**given)
     rho = None if rho is None else positive_number("--rho", rho, unit="1/s")
     res = check(gains, bounds, rho=rho, stiffness=stiffness)
     # Issue 7: beside the certificate, the eigenvalue verdict of the linearised loop (27) over
@@ -207,14 +258,15 @@ def check_command(
         lin = linearized_verdict(gains, bounds, stiffness)
     if as_json:
         doc = check_json(res)
+        doc["bounds"]["kind"] = str(kind)
         doc["linearized"] = None if lin is None else linearized_json(lin)
-        doc["scope"] = to_dict(theorem_scope(BoundsKind.GIVEN))
+        doc["scope"] = to_dict(theorem_scope(kind))
         doc["linearized_scope"] = None if lin is None else to_dict(LINEAR_SEARCH_ANY_SPD)
         if not res.certified:
             doc["repair_command"] = repair_command_line(res, stiffness)
         emit_json(doc)
     else:
-        typer.echo(render_headline(res, lin, stiffness))
+        typer.echo(render_headline(res, lin, stiffness, kind=kind))
         typer.echo("")
         typer.echo(render_check(res))
         typer.echo("")
@@ -255,8 +307,8 @@ def render_linearized(lin) -> str:  # noqa: ANN001 - LinearizedVerdict or None
     lm, lM = lin.lambda_range
     km, kM = lin.stiffness_range
     text = (
-        f"linearised loop (27) at the equilibrium, B in [{_g(lm)}, {_g(lM)}] kg, k in [{_g(km)}, {_g(kM)}] N/m: "
-        f"{'stable' if lin.stable else 'NOT stable'}, max Re λ = {_g(lin.max_real_part)} 1/s "
+        f"linearised loop (27) at the equilibrium, B in [{num(lm)}, {num(lM)}] kg, k in [{num(km)}, {num(kM)}] N/m: "
+        f"{'stable' if lin.stable else 'NOT stable'}, max Re λ = {num(lin.max_real_part)} 1/s "
         f"({lin.samples} sampled (B, k) pairs{', refined' if lin.refined else ''}; a search, not a proof, "
         "for anisotropic B)"
     )

@@ -7,21 +7,38 @@ Bounds come either from a problem file (its ``[bounds]`` table, or computed from
 
 from __future__ import annotations
 
-import math
-from pathlib import Path
+import warnings
+from typing import Annotated
 
 import typer
 
+from ..errors import SolverInaccurateWarning
 from ..spec import Gains, PlantBounds, load_problem, to_dict
 from ..synthesis import REPAIR_DISTANCE, RepairResult, repair
-from ..workflow import problem_bounds
-from ._common import emit_json, fail, guarded
+from ..workflow import GAIN_NAMES, problem_bounds
+from ._common import (
+    JsonFlag,
+    KdOpt,
+    KfOpt,
+    KiOpt,
+    KMaxOpt,
+    KMinOpt,
+    KpOpt,
+    LambdaMaxOpt,
+    LambdaMinOpt,
+    PhiOpt,
+    ProblemArg,
+    QuietFlag,
+    emit_json,
+    fail,
+    gain_flags,
+    guarded,
+    num,
+    with_overrides,
+)
 
 __all__ = ["register", "render_repair", "repair_command"]
 
-
-def _g(v: float) -> str:
-    return "inf" if math.isinf(v) else f"{v:.6g}"
 
 
 def render_repair(res: RepairResult) -> str:
@@ -48,16 +65,16 @@ def render_repair(res: RepairResult) -> str:
     for c in res.changes:
         rel = f"{100 * c.relative_change:+.3g} %" + (" (of 1+k_F)" if c.name == "kf" else "")
         lines.append(
-            f"{c.name:<6} {_g(c.before):<15} {_g(c.after):<15} {rel if c.changed else 'unchanged'}  {unit[c.name]}"
+            f"{c.name:<6} {num(c.before):<15} {num(c.after):<15} {rel if c.changed else 'unchanged'}  {unit[c.name]}"
         )
     m = res.check.margins
     lines += [
         "",
-        f"distance ({res.norm} of relative changes): {res.distance:.6g}",
+        f"distance ({res.norm} of relative changes): {num(res.distance)}",
         f"distance: {REPAIR_DISTANCE}",
-        f"certified at ρ = {_g(res.rho)} 1/s for λ_M, Φ x {_g(res.robustness_required)}",
-        f"new margins: μ = {_g(m.dissipation)} (mixed units), μ_s = {_g(m.dissipation_scaled)} N·s/m, "
-        f"γ* = {_g(m.robustness)}",
+        f"certified at ρ = {num(res.rho)} 1/s for λ_M, Φ x {num(res.robustness_required)}",
+        f"new margins: μ = {num(m.dissipation)} (mixed units), μ_s = {num(m.dissipation_scaled)} N·s/m, "
+        f"γ* = {num(m.robustness)}",
         f"solver: {res.stats.solver}, {res.stats.solves} SDPs, wall {res.stats.wall_time:.3g} s"
         + (
             "; statuses: " + ", ".join(f"{k} x{v}" for k, v in res.stats.status_counts.items())
@@ -73,50 +90,60 @@ def render_repair(res: RepairResult) -> str:
 
 @guarded
 def repair_command(
-    problem_file: Path | None = typer.Argument(  # noqa: B008 - typer idiom
-        None, help="TOML problem file giving bounds, limits and stiffness (or use the bound flags)."
-    ),
-    kp: float = typer.Option(..., "--kp", help="k_P to repair, N/m."),
-    kd: float = typer.Option(..., "--kd", help="k_D to repair, N·s/m."),
-    kf: float = typer.Option(..., "--kf", help="k_F to repair."),
-    ki: float = typer.Option(..., "--ki", help="k_I to repair, 1/s."),
-    lambda_max: float | None = typer.Option(None, "--lambda-max", help="λ_M, kg (instead of a problem file)."),
-    phi: float | None = typer.Option(None, "--phi", help="Φ, kg (instead of a problem file)."),
-    lambda_min: float | None = typer.Option(None, "--lambda-min", help="λ_m, kg."),
-    k_min: float | None = typer.Option(None, "--k-min", help="Smallest environment stiffness, N/m."),
-    k_max: float | None = typer.Option(None, "--k-max", help="Largest environment stiffness, N/m."),
-    robustness: float | None = typer.Option(
-        None, "--robustness",
+    problem: ProblemArg = None,
+    kp: KpOpt = None,
+    kd: KdOpt = None,
+    kf: KfOpt = None,
+    ki: KiOpt = None,
+    lambda_max: LambdaMaxOpt = None,
+    phi: PhiOpt = None,
+    lambda_min: LambdaMinOpt = None,
+    k_min: KMinOpt = None,
+    k_max: KMaxOpt = None,
+    robustness: Annotated[float | None, typer.Option(
+        "--robustness",
         help="Certify with λ_M and Φ times this (>= 1); default: the problem's design.robustness_min, else 1.",
-    ),
-    norm: str = typer.Option("l1", "--norm", help="l1 (few gains change), l2 or linf."),
-    as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    )] = None,
+    norm: Annotated[str, typer.Option("--norm", help="l1 (few gains change), l2 or linf.")] = "l1",
+    as_json: JsonFlag = False,
+    quiet: QuietFlag = False,
 ) -> None:
-    """The nearest certified gains (relative distance, k_F measured as 1 + k_F)."""
-    gains = Gains(kp=kp, kd=kd, kf=kf, ki=ki)
-    flags = lambda_max is not None or phi is not None
+    """The nearest certified gains (relative distance, k_F measured as 1 + k_F).
+
+    Gains to repair: the flags, else the problem's [gains]. Bounds: --lambda-max/--phi, else
+    the problem's [bounds] or those computed from its robot and workspace; the problem's
+    limits and stiffness range are used too.
+    """
+    given = gain_flags(kp, kd, kf, ki)
     limits = None
     stiffness = None
-    if problem_file is not None:
-        if flags:
-            fail("give either PROBLEM.toml or --lambda-max/--phi, not both.")
-        problem = load_problem(problem_file)
-        bounds = problem_bounds(problem, show_progress=False if quiet else None).plant
-        limits = problem.limits
-        stiffness = (problem.environment.stiffness_min, problem.environment.stiffness_max)
+    if problem is not None:
+        prob = with_overrides(load_problem(problem), lambda_max=lambda_max, phi=phi,
+                              lambda_min=lambda_min, k_min=k_min, k_max=k_max)
+        bounds = problem_bounds(prob, show_progress=False if (quiet or as_json) else None).plant
+        limits = prob.limits
+        stiffness = (prob.environment.stiffness_min, prob.environment.stiffness_max)
         if robustness is None:
-            robustness = problem.design.robustness_min
+            robustness = prob.design.robustness_min
+        if prob.gains is not None:
+            given = {**to_dict(prob.gains), **given}
     else:
         if lambda_max is None or phi is None:
             fail("give a PROBLEM.toml or both --lambda-max and --phi.")
         bounds = PlantBounds(lambda_max=lambda_max, phi=phi, lambda_min=lambda_min)
-    if (k_min is None) != (k_max is None):
-        fail("give both --k-min and --k-max (the stiffness range, N/m); for a single stiffness give the same value twice.")
-    if k_min is not None and k_max is not None:
-        stiffness = (k_min, k_max)
-    res = repair(gains, bounds, limits, robustness=1.0 if robustness is None else robustness,
-                 stiffness=stiffness, norm=norm)
+        if (k_min is None) != (k_max is None):
+            fail("give both --k-min and --k-max (the stiffness range, N/m); for a single stiffness give the same value twice.")
+        if k_min is not None and k_max is not None:
+            stiffness = (k_min, k_max)
+    missing = [f"--{k}" for k in GAIN_NAMES if k not in given]
+    if missing:
+        fail(f"give {', '.join(missing)} (or a problem file with a [gains] table): the gains to repair.")
+    gains = Gains(**given)
+    with warnings.catch_warnings():
+        if not as_json:  # the text below states it, with its notes: one warning, not two
+            warnings.simplefilter("ignore", SolverInaccurateWarning)
+        res = repair(gains, bounds, limits, robustness=1.0 if robustness is None else robustness,
+                     stiffness=stiffness, norm=norm)
     if as_json:
         doc = to_dict(res)
         doc["distance_definition"] = REPAIR_DISTANCE

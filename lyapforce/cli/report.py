@@ -1,6 +1,9 @@
 """``lyapforce report``: run the main job on a problem and write its stability report.
 
-A thin layer: :func:`lyapforce.job.run_job` computes, :mod:`lyapforce.report` renders.
+A thin layer: :func:`lyapforce.job.run_job` computes, :mod:`lyapforce.report` renders. With no
+output options it writes ``lyapforce-report/`` (``report.html``, ``report.pdf`` and
+``report.json``), the folder ``lyapforce tune --report DIR`` writes; ``--html``/``--pdf``
+name single files instead.
 """
 
 from __future__ import annotations
@@ -11,12 +14,36 @@ from typing import Annotated
 
 import typer
 
-from ._common import fail, guarded, load_problem_arg, output_path
+from ._common import (
+    KdOpt,
+    KfOpt,
+    KiOpt,
+    KMaxOpt,
+    KMinOpt,
+    KpOpt,
+    LambdaMaxOpt,
+    LambdaMinOpt,
+    PhiOpt,
+    ProblemArg,
+    QuietFlag,
+    gain_flags,
+    guarded,
+    load_problem_arg,
+    num,
+    output_path,
+    with_overrides,
+)
 
-__all__ = ["register", "report_command"]
+__all__ = ["register", "report_command", "report_command_line", "DEFAULT_REPORT_DIR"]
+
+#: The folder ``lyapforce report`` writes when given no output option.
+DEFAULT_REPORT_DIR = Path("lyapforce-report")
 
 
-def report_command(problem: Path | None, html: Path | None, pdf: Path | None, *, quick: bool = False) -> str:
+def report_command_line(
+    problem: Path | None, html: Path | None, pdf: Path | None, *, quick: bool = False,
+    out: Path | None = None,
+) -> str:
     """The shell command line that regenerates a report with these arguments.
 
     Parameters
@@ -27,10 +54,18 @@ def report_command(problem: Path | None, html: Path | None, pdf: Path | None, *,
         Output files.
     quick : bool
         Whether ``--quick`` was given.
+    out : Path, optional
+        Output folder given with ``--out`` (None: not given).
+
+    Returns
+    -------
+    str
     """
     parts = ["lyapforce", "report"]
     if problem is not None:
         parts.append(str(problem))
+    if out is not None:
+        parts += ["--out", str(out)]
     if html is not None:
         parts += ["--html", str(html)]
     if pdf is not None:
@@ -40,54 +75,87 @@ def report_command(problem: Path | None, html: Path | None, pdf: Path | None, *,
     return shlex.join(parts)
 
 
-def register(app: typer.Typer) -> None:
-    """Add the ``report`` command to ``app``.
+@guarded
+def report_command(
+    problem: ProblemArg = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out", help="Folder for report.html, report.pdf and report.json (default: lyapforce-report).",
+            show_default=False,
+        ),
+    ] = None,
+    html: Annotated[Path | None, typer.Option("--html", help="Write only the HTML report, to this file.")] = None,
+    pdf: Annotated[Path | None, typer.Option("--pdf", help="Write only the PDF report, to this file.")] = None,
+    kp: KpOpt = None,
+    kd: KdOpt = None,
+    kf: KfOpt = None,
+    ki: KiOpt = None,
+    lambda_max: LambdaMaxOpt = None,
+    phi: PhiOpt = None,
+    lambda_min: LambdaMinOpt = None,
+    k_min: KMinOpt = None,
+    k_max: KMaxOpt = None,
+    quick: Annotated[
+        bool, typer.Option("--quick", help="Short simulations, a tiny campaign, a coarse region (previews).")
+    ] = False,
+    quiet: QuietFlag = False,
+) -> None:
+    """Run the main job (bounds, gains, certificate, simulations) and write its report."""
+    from ..errors import SpecError
 
-    Parameters
-    ----------
-    app : typer.Typer
-        The CLI application.
-    """
+    if out is not None and (html is not None or pdf is not None):
+        raise SpecError("--out", "give either a folder (--out DIR) or files (--html FILE, --pdf FILE), not both.")
+    folder = None
+    if html is None and pdf is None:
+        from .tune import check_report_dir
 
-    @app.command("report")
-    @guarded
-    def report(
-        problem: Annotated[
-            Path | None,
-            typer.Argument(help="TOML problem file; the built-in default (UR5 on a table) when omitted."),
-        ] = None,
-        html: Annotated[Path | None, typer.Option("--html", help="Write the HTML report to this file.")] = None,
-        pdf: Annotated[Path | None, typer.Option("--pdf", help="Write the PDF report to this file.")] = None,
-        quick: Annotated[
-            bool, typer.Option("--quick", help="Short simulations, a tiny campaign, a coarse region (previews).")
-        ] = False,
-        quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars or messages.")] = False,
-    ) -> None:
-        """Run the main job (bounds, gains, certificate, simulations) and write its report."""
-        if html is None and pdf is None:
-            fail("give --html FILE and/or --pdf FILE: where to write the report.")
-        # Check the outputs before the job runs (it takes tens of seconds).
-        output_path(html, "--html", (".html", ".htm"))
-        output_path(pdf, "--pdf", (".pdf",))
-        from ..job import run_job
+        folder = DEFAULT_REPORT_DIR if out is None else out
+        check_report_dir(folder, "--out")
+    # Check the outputs before the job runs (it takes tens of seconds).
+    output_path(html, "--html", (".html", ".htm"))
+    output_path(pdf, "--pdf", (".pdf",))
+    from ..job import run_job
+
+    prob = with_overrides(load_problem_arg(problem), lambda_max=lambda_max, phi=phi,
+                          lambda_min=lambda_min, k_min=k_min, k_max=k_max)
+    given = gain_flags(kp, kd, kf, ki)
+    if given:
+        from dataclasses import replace
+
+        from ..spec import Gains, to_dict
+
+        if len(given) < 4 and prob.gains is None:
+            raise SpecError("--kp/--kd/--kf/--ki", "give all four gains, or a problem file with a [gains] table to complete them.")
+        prob = replace(prob, gains=Gains(**{**(to_dict(prob.gains) if prob.gains else {}), **given}))
+    source = "built-in default" if problem is None else str(problem)
+    job = run_job(
+        prob,
+        show_progress=False if quiet else None,
+        quick=quick,
+        source=source,
+        command=report_command_line(problem, html, pdf, quick=quick, out=out),
+    )
+    if folder is not None:
+        from .tune import write_job_folder
+
+        paths = write_job_folder(job, folder)
+    else:
         from ..report import write_report_files
 
-        prob = load_problem_arg(problem)
-        source = "built-in default" if problem is None else str(problem)
-        job = run_job(
-            prob,
-            show_progress=False if quiet else None,
-            quick=quick,
-            source=source,
-            command=report_command(problem, html, pdf, quick=quick),
-        )
         files = write_report_files(job, html=html, pdf=pdf)
-        if not quiet:
-            verdict = "certified" if job.certified else "NOT certified"
-            g = job.design.gains
-            typer.echo(
-                f"{job.problem.name}: gains kp={g.kp:.6g} kd={g.kd:.6g} kf={g.kf:.6g} ki={g.ki:.6g} ({verdict})"
-            )
-            for path in (files.html, files.pdf):
-                if path is not None:
-                    typer.echo(f"wrote {path}")
+        paths = [p for p in (files.html, files.pdf) if p is not None]
+    if not quiet:
+        verdict = "certified" if job.certified else "NOT certified"
+        g = job.design.gains
+        typer.echo(
+            f"{job.problem.name}: gains k_P = {num(g.kp)} N/m, k_D = {num(g.kd)} N·s/m, k_F = {num(g.kf)}, "
+            f"k_I = {num(g.ki)} 1/s ({verdict})"
+        )
+        for path in paths:
+            typer.echo(f"wrote {path}")
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``report`` command to ``app``."""
+    app.command("report")(report_command)

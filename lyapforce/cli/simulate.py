@@ -13,15 +13,35 @@ from typing import Annotated, Any
 
 import typer
 
+from ..format import fmt_vec
 from ..spec import Gains, Problem
 from ..workflow import GAIN_NAMES, Design, design
-from ._common import emit_json, guarded, load_problem_arg, output_path
+from ._common import (
+    KdOpt,
+    KfOpt,
+    KiOpt,
+    KMaxOpt,
+    KMinOpt,
+    KpOpt,
+    LambdaMaxOpt,
+    LambdaMinOpt,
+    PhiOpt,
+    ProblemArg,
+    QuietFlag,
+    design_json,
+    emit_json,
+    guarded,
+    load_problem_arg,
+    num,
+    output_path,
+    with_overrides,
+)
 
-__all__ = ["register", "resolve_gains", "GAIN_FLAG_HELP"]
+__all__ = ["register", "simulate_command", "resolve_gains", "GAIN_FLAG_HELP", "V_NOT_EVALUATED"]
 
 GAIN_FLAG_HELP = {
     "kp": "Position gain k_P, N/m (overrides the problem's [gains] / tuned gains).",
-    "kd": "Damping k_D, N s/m.",
+    "kd": "Damping k_D, N·s/m.",
     "kf": "Proportional force gain k_F (dimensionless).",
     "ki": "Integral force gain k_I, 1/s.",
 }
@@ -51,18 +71,15 @@ def resolve_gains(problem: Problem, flags: dict[str, float | None], *, show_prog
     return design(problem, gains, show_progress=show_progress)
 
 
-def _fmt_vec(v: Any) -> str:
-    return "[" + ", ".join(f"{float(x):.6g}" for x in v) + "]"
+#: Why V of (29) was not followed along a run (the metric is None).
+V_NOT_EVALUATED = (
+    "not evaluated: V (29) is the proof's function only for certified gains, the paper's law, "
+    "a continuous-time controller and contact throughout"
+)
 
 
-def _fmt(v: Any, unit: str = "") -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, float):
-        return f"{v:.4g}{(' ' + unit) if unit else ''}"
-    return f"{v}{(' ' + unit) if unit else ''}"
+def _vec(v: Any) -> str:
+    return fmt_vec(v, 6, plain=True, brackets="[]")
 
 
 def print_summary(summary: Any, choice: Any) -> None:
@@ -80,24 +97,24 @@ def print_summary(summary: Any, choice: Any) -> None:
     cert = "certified" if choice.certified else "NOT certified"
     lines = [
         f"{summary.scenario} scenario, {summary.controller} controller, robot {summary.robot}, "
-        f"k = {summary.stiffness:g} N/m, T = {summary.sample_period:g} s ({summary.integrator})",
-        f"gains ({choice.source}, {cert}): k_P = {g.kp:g} N/m, k_D = {g.kd:g} N s/m, "
-        f"k_F = {g.kf:g}, k_I = {g.ki:g} 1/s; rho = {_fmt(summary.rho, '1/s')}",
-        f"predicted x_inf (12)   {_fmt_vec(summary.x_inf)} m",
-        f"final x                {_fmt_vec(summary.x_final)} m",
-        f"f_d = f_inf (13)       {_fmt_vec(summary.f_inf)} N",
-        f"final f                {_fmt_vec(summary.f_final)} N",
+        f"k = {num(summary.stiffness)} N/m, T = {num(summary.sample_period)} s ({summary.integrator})",
+        f"gains ({choice.source}, {cert}): k_P = {num(g.kp)} N/m, k_D = {num(g.kd)} N·s/m, "
+        f"k_F = {num(g.kf)}, k_I = {num(g.ki)} 1/s; ρ = {num(summary.rho, '1/s')}",
+        f"predicted x_inf (12)   {_vec(summary.x_inf)} m",
+        f"final x                {_vec(summary.x_final)} m",
+        f"f_d = f_inf (13)       {_vec(summary.f_inf)} N",
+        f"final f                {_vec(summary.f_final)} N",
     ]
     rows = [
-        ("final force error", _fmt(m.final_force_error, "N")),
-        ("final tangential error", _fmt(m.final_tangential_error, "m")),
-        ("distance to x_inf", _fmt(m.distance_to_equilibrium, "m")),
-        ("force overshoot", _fmt(m.force_overshoot, "N")),
-        ("settling time", _fmt(m.settling_time, "s")),
-        ("contact losses", _fmt(m.contact_losses)),
-        ("largest penetration", _fmt(m.max_penetration, "m")),
-        ("V non-increasing", _fmt(m.v_nonincreasing) if m.v_nonincreasing is not None else "n/a"),
-        ("converged", _fmt(m.converged)),
+        ("final force error", num(m.final_force_error, "N", 4)),
+        ("final tangential error", num(m.final_tangential_error, "m", 4)),
+        ("distance to x_inf", num(m.distance_to_equilibrium, "m", 4)),
+        ("force overshoot", num(m.force_overshoot, "N", 4)),
+        ("settling time", num(m.settling_time, "s", 4)),
+        ("contact losses", num(m.contact_losses)),
+        ("largest penetration", num(m.max_penetration, "m", 4)),
+        ("V (29) non-increasing", num(m.v_nonincreasing) if m.v_nonincreasing is not None else V_NOT_EVALUATED),
+        ("converged", num(m.converged)),
         ("diverged", f"yes, at t = {m.divergence_time:.4g} s: {m.divergence_reason}" if m.diverged else "no"),
         ("simulated / wall time", f"{summary.duration:.4g} s / {summary.wall_time:.3g} s"),
     ]
@@ -108,92 +125,87 @@ def print_summary(summary: Any, choice: Any) -> None:
     typer.echo("\n".join(lines))
 
 
+@guarded
+def simulate_command(
+    problem: ProblemArg = None,
+    controller: Annotated[
+        str, typer.Option("--controller", help="paper: law (16); full: full compensation (9)+(11).")
+    ] = "paper",
+    scenario: Annotated[
+        str,
+        typer.Option("--scenario", help="contact (from rest on the plane), unplanned (from free space), setpoint (x_d steps along the plane)."),
+    ] = "contact",
+    kp: KpOpt = None,
+    kd: KdOpt = None,
+    kf: KfOpt = None,
+    ki: KiOpt = None,
+    lambda_max: LambdaMaxOpt = None,
+    phi: PhiOpt = None,
+    lambda_min: LambdaMinOpt = None,
+    k_min: KMinOpt = None,
+    k_max: KMaxOpt = None,
+    duration: Annotated[float | None, typer.Option("--duration", help="Simulated time, s (default: the problem's).")] = None,
+    sample_period: Annotated[
+        float | None, typer.Option("--sample-period", help="Controller period T, s; 0 for continuous time.")
+    ] = None,
+    integrator: Annotated[str, typer.Option("--integrator", help="rk4 or semi-implicit.")] = "rk4",
+    noise: Annotated[float, typer.Option("--noise", help="Force-sensor noise std, N (digital runs).")] = 0.0,
+    sensor_filter: Annotated[
+        float, typer.Option("--filter", help="Force-sensor first-order filter time constant, s.")
+    ] = 0.0,
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the sensor noise (>= 0).")] = 0,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    plot: Annotated[Path | None, typer.Option("--plot", help="Save the run's figure (.png or .svg).")] = None,
+    quiet: QuietFlag = False,
+) -> None:
+    """Simulate the arm in contact under the designed (or given) gains."""
+    from ..simulate import SensorModel, simulate
+
+    output_path(plot, "--plot", (".png", ".svg"))
+    prob = with_overrides(load_problem_arg(problem), lambda_max=lambda_max, phi=phi,
+                          lambda_min=lambda_min, k_min=k_min, k_max=k_max)
+    from ..simulate import simulation_problem
+
+    prob, sim_note = simulation_problem(prob)
+    if sim_note and not quiet:
+        typer.echo(f"note: {sim_note}", err=True)
+    from ..limits import check_planned_simulation
+    from ..simulate import DEFAULT_CONTINUOUS_STEP
+
+    check_planned_simulation(  # refuse runaway work before tuning
+        prob.simulation.duration if duration is None else duration,
+        prob.simulation.sample_period if sample_period is None else sample_period,
+        continuous_step=DEFAULT_CONTINUOUS_STEP,
+    )
+    choice = resolve_gains(prob, {"kp": kp, "kd": kd, "kf": kf, "ki": ki},
+                           show_progress=False if quiet else None)
+    T = prob.simulation.sample_period
+    if sample_period is not None and sample_period != T and not quiet:
+        typer.echo(
+            f"note: the gains were chosen and checked for the problem's sample period "
+            f"T = {num(T)} s; this run uses T = {num(sample_period)} s.",
+            err=True,
+        )
+    sensor = SensorModel(noise_std=noise, filter_time_constant=sensor_filter, seed=seed)
+    res = simulate(
+        prob, choice.gains, controller=controller, scenario=scenario, rho=choice.rho,
+        duration=duration, sample_period=sample_period, integrator=integrator, sensor=sensor,
+    )
+    if plot is not None:
+        from ..plots import plot_simulation
+
+        plot_simulation(res, plot)
+    if json_out:
+        out = {**design_json(choice), **res.to_dict()}  # the result's own keys win
+        if choice.note:
+            out["note"] = choice.note
+        emit_json(out)
+        return
+    print_summary(res.summary, choice)
+    if plot is not None and not quiet:
+        typer.echo(f"figure written to {plot}")
+
+
 def register(app: typer.Typer) -> None:
-    """Add the ``simulate`` command to ``app``.
-
-    Parameters
-    ----------
-    app : typer.Typer
-        The CLI application.
-    """
-
-    @app.command("simulate")
-    @guarded
-    def simulate_cmd(
-        problem: Annotated[
-            Path | None, typer.Argument(help="TOML problem file; the built-in default (UR5 on a table) when omitted.")
-        ] = None,
-        controller: Annotated[
-            str, typer.Option("--controller", help="paper: law (16); full: full compensation (9)+(11).")
-        ] = "paper",
-        scenario: Annotated[
-            str,
-            typer.Option("--scenario", help="contact (from rest on the plane), unplanned (from free space), setpoint (x_d steps along the plane)."),
-        ] = "contact",
-        kp: Annotated[float | None, typer.Option("--kp", help=GAIN_FLAG_HELP["kp"])] = None,
-        kd: Annotated[float | None, typer.Option("--kd", help=GAIN_FLAG_HELP["kd"])] = None,
-        kf: Annotated[float | None, typer.Option("--kf", help=GAIN_FLAG_HELP["kf"])] = None,
-        ki: Annotated[float | None, typer.Option("--ki", help=GAIN_FLAG_HELP["ki"])] = None,
-        duration: Annotated[float | None, typer.Option("--duration", help="Simulated time, s (default: the problem's).")] = None,
-        sample_period: Annotated[
-            float | None, typer.Option("--sample-period", help="Controller period T, s; 0 for continuous time.")
-        ] = None,
-        integrator: Annotated[str, typer.Option("--integrator", help="rk4 or semi-implicit.")] = "rk4",
-        noise: Annotated[float, typer.Option("--noise", help="Force-sensor noise std, N (digital runs).")] = 0.0,
-        sensor_filter: Annotated[
-            float, typer.Option("--filter", help="Force-sensor first-order filter time constant, s.")
-        ] = 0.0,
-        seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the sensor noise (>= 0).")] = 0,
-        json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
-        plot: Annotated[Path | None, typer.Option("--plot", help="Save the run's figure (.png or .svg).")] = None,
-        quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars or messages.")] = False,
-    ) -> None:
-        """Simulate the arm in contact under the designed (or given) gains."""
-        from ..simulate import SensorModel, simulate
-
-        output_path(plot, "--plot", (".png", ".svg"))
-        prob = load_problem_arg(problem)
-        from ..simulate import simulation_problem
-
-        prob, sim_note = simulation_problem(prob)
-        if sim_note and not quiet:
-            typer.echo(f"note: {sim_note}", err=True)
-        from ..limits import check_planned_simulation
-        from ..simulate import DEFAULT_CONTINUOUS_STEP
-
-        check_planned_simulation(  # refuse runaway work before tuning
-            prob.simulation.duration if duration is None else duration,
-            prob.simulation.sample_period if sample_period is None else sample_period,
-            continuous_step=DEFAULT_CONTINUOUS_STEP,
-        )
-        choice = resolve_gains(prob, {"kp": kp, "kd": kd, "kf": kf, "ki": ki},
-                               show_progress=False if quiet else None)
-        T = prob.simulation.sample_period
-        if sample_period is not None and sample_period != T and not quiet:
-            typer.echo(
-                f"note: the gains were chosen and checked for the problem's sample period "
-                f"T = {T:g} s; this run uses T = {sample_period:g} s.",
-                err=True,
-            )
-        sensor = SensorModel(noise_std=noise, filter_time_constant=sensor_filter, seed=seed)
-        res = simulate(
-            prob, choice.gains, controller=controller, scenario=scenario, rho=choice.rho,
-            duration=duration, sample_period=sample_period, integrator=integrator, sensor=sensor,
-        )
-        if plot is not None:
-            from ..plots import plot_simulation
-
-            plot_simulation(res, plot)
-        if json_out:
-            out = res.to_dict()
-            out["gain_source"] = choice.source
-            out["certified"] = choice.certified
-            out["bounds_kind"] = choice.bounds.kind
-            out["sample_period_status"] = choice.sample_period
-            if choice.note:
-                out["note"] = choice.note
-            emit_json(out)
-            return
-        print_summary(res.summary, choice)
-        if plot is not None and not quiet:
-            typer.echo(f"figure written to {plot}")
+    """Add the ``simulate`` command to ``app``."""
+    app.command("simulate")(simulate_command)

@@ -8,26 +8,40 @@ with the controller's sample period as a constraint), which returns a
 
 from __future__ import annotations
 
-import math
+import warnings
 from dataclasses import replace
 from pathlib import Path
 
 import typer
 
+from .._progress import progress_bar
+from ..errors import SolverInaccurateWarning
 from ..spec import to_dict
 from ..status import LINEAR_SEARCH_ANY_SPD, BoundsKind, SamplePeriodStatus, theorem_scope
-from ..workflow import Design, design
-from ._common import emit_json, guarded, load_problem_arg
+from ..workflow import Design, design, problem_bounds
+from ._common import (
+    JsonFlag,
+    KMaxOpt,
+    KMinOpt,
+    LambdaMaxOpt,
+    LambdaMinOpt,
+    PhiOpt,
+    ProblemArg,
+    QuietFlag,
+    design_json,
+    emit_json,
+    guarded,
+    load_problem_arg,
+    num,
+    with_overrides,
+)
 
 __all__ = ["register", "render_tune", "render_headline", "guaranteed_region", "tune_command", "tune_json",
-           "write_tune_report", "REPORT_JSON"]
+           "write_tune_report", "write_job_folder", "check_report_dir", "REPORT_JSON"]
 
 #: File name of the machine-readable job result written beside the HTML and PDF reports.
 REPORT_JSON = "report.json"
 
-
-def _g(v: float) -> str:
-    return "inf" if math.isinf(v) else f"{v:.6g}"
 
 
 def _sampled_line(d: Design) -> str:
@@ -35,11 +49,11 @@ def _sampled_line(d: Design) -> str:
     if v is None or st is None:
         return f"sample period ({d.sample_period}): {d.sample_period.describe()}"
     text = (
-        f"sample period T = {_g(v.sample_period)} s{' with one-sample delay' if v.delay else ''}: "
-        f"sampled-data loop stable, spectral radius {v.spectral_radius:.6g} ({v.samples} (B, k) vertices)"
+        f"sample period T = {num(v.sample_period)} s{' with one-sample delay' if v.delay else ''}: "
+        f"sampled-data loop stable, spectral radius {num(v.spectral_radius)} ({v.samples} (B, k) vertices)"
     )
     if d.sample_period is SamplePeriodStatus.MET_KF_CAPPED:
-        text += f"; k_F capped at {_g(st.kf_max_used)} to meet it ({st.rounds} designs)"
+        text += f"; k_F capped at {num(st.kf_max_used)} to meet it ({st.rounds} designs)"
     return text
 
 
@@ -64,9 +78,9 @@ def render_headline(run: Design, roa=None, e_max: float | None = None) -> str:  
     ]
     if roa is not None:
         lines.append(
-            f"  guaranteed region (from V (29), ‖e‖ ≤ e_max = {_g(e_max)} m): ‖e(0)‖ ≤ "
-            f"{_g(roa.guaranteed_error)} m at rest (in the plane ≤ {_g(roa.guaranteed_error_tangential)} m), "
-            f"‖ẋ(0)‖ ≤ {_g(roa.guaranteed_speed)} m/s at zero error"
+            f"  guaranteed region (from V (29), ‖e‖ ≤ e_max = {num(e_max)} m): ‖e(0)‖ ≤ "
+            f"{num(roa.guaranteed_error)} m at rest (in the plane ≤ {num(roa.guaranteed_error_tangential)} m), "
+            f"‖ẋ(0)‖ ≤ {num(roa.guaranteed_speed)} m/s at zero error"
         )
     lines.append(
         "  assumptions: contact permanent, force integral starting at zero, B varying within the "
@@ -134,27 +148,27 @@ def render_tune(run: Design, region=None) -> str:  # noqa: ANN001
         render_headline(run, roa, e_max),
         "",
         f"problem: {run.problem.name}",
-        f"bounds ({run.bounds.kind}): λ_M = {_g(b.lambda_max)} kg, Φ = {_g(b.phi)} kg"
-        + ("" if b.lambda_min is None else f", λ_m = {_g(b.lambda_min)} kg")
-        + f"; stiffness k in [{_g(kmin)}, {_g(kmax)}] N/m",
+        f"bounds ({run.bounds.kind}): λ_M = {num(b.lambda_max)} kg, Φ = {num(b.phi)} kg"
+        + ("" if b.lambda_min is None else f", λ_m = {num(b.lambda_min)} kg")
+        + f"; stiffness k in [{num(kmin)}, {num(kmax)}] N/m",
         *_bounds_note(run.bounds.kind),
         "",
         "gains (certified):",
-        f"  k_P = {_g(g.kp):>12} N/m     limits [{_g(lim.kp.lo)}, {_g(lim.kp.hi)}]",
-        f"  k_D = {_g(g.kd):>12} N·s/m   limits [{_g(lim.kd.lo)}, {_g(lim.kd.hi)}]",
-        f"  k_F = {_g(g.kf):>12}         limits [{_g(lim.kf.lo)}, {_g(lim.kf.hi)}]",
-        f"  k_I = {_g(g.ki):>12} 1/s     limits [{_g(lim.ki.lo)}, {_g(lim.ki.hi)}]",
+        f"  k_P = {num(g.kp):>12} N/m     limits [{num(lim.kp.lo)}, {num(lim.kp.hi)}]",
+        f"  k_D = {num(g.kd):>12} N·s/m   limits [{num(lim.kd.lo)}, {num(lim.kd.hi)}]",
+        f"  k_F = {num(g.kf):>12}         limits [{num(lim.kf.lo)}, {num(lim.kf.hi)}]",
+        f"  k_I = {num(g.ki):>12} 1/s     limits [{num(lim.ki.lo)}, {num(lim.ki.hi)}]",
         f"active limits: {', '.join(r.active_limits) if r.active_limits else 'none'}",
         "",
-        f"ρ = {_g(r.rho)} 1/s; window "
-        + ("empty" if r.check.rho_interval is None else f"({_g(r.check.rho_interval[0])}, {_g(r.check.rho_interval[1])}) 1/s"),
+        f"ρ = {num(r.rho)} 1/s; window "
+        + ("empty" if r.check.rho_interval is None else f"({num(r.check.rho_interval[0])}, {num(r.check.rho_interval[1])}) 1/s"),
         "  (the design's ρ; `lyapforce check` picks ρ by max-min relative slack — give it --rho "
-        f"{_g(r.rho)} to reproduce these margins)",
-        f"force-loop rate ω = k_I/(1+k_F) = {_g(r.force_rate)} 1/s (largest certified: {_g(r.force_rate_max)} 1/s)",
-        f"worst-case linearised decay rate = {_g(r.decay_rate.rate)} 1/s ({r.decay_rate.samples} samples; {r.decay_rate.note}; "
+        f"{num(r.rho)} to reproduce these margins)",
+        f"force-loop rate ω = k_I/(1+k_F) = {num(r.force_rate)} 1/s (largest certified: {num(r.force_rate_max)} 1/s)",
+        f"worst-case linearised decay rate = {num(r.decay_rate.rate)} 1/s ({r.decay_rate.samples} samples; {r.decay_rate.note}; "
         "linearised loop, B and k frozen in time: not a rate for the robot)",
-        f"dissipation margin μ = {_g(m.dissipation)} (mixed units); scaled μ_s = {_g(m.dissipation_scaled)} N·s/m",
-        f"robustness γ* = {_g(m.robustness)} (required >= {_g(r.robustness_required)})",
+        f"dissipation margin μ = {num(m.dissipation)} (mixed units); scaled μ_s = {num(m.dissipation_scaled)} N·s/m",
+        f"robustness γ* = {num(m.robustness)} (required >= {num(r.robustness_required)})",
         "",
         _sampled_line(run),
         "",
@@ -180,11 +194,14 @@ def _bounds_note(kind: BoundsKind) -> list[str]:
 
 @guarded
 def tune_command(
-    problem_file: Path | None = typer.Argument(  # noqa: B008 - typer idiom
-        None, help="TOML problem file (default: the built-in default problem)."
-    ),
-    as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+    problem: ProblemArg = None,
+    lambda_max: LambdaMaxOpt = None,
+    phi: PhiOpt = None,
+    lambda_min: LambdaMinOpt = None,
+    k_min: KMinOpt = None,
+    k_max: KMaxOpt = None,
+    as_json: JsonFlag = False,
+    quiet: QuietFlag = False,
     solver: str = typer.Option("CLARABEL", "--solver", help="CLARABEL or SCS."),
     continuous: bool = typer.Option(
         False, "--continuous", help="Ignore simulation.sample_period: design for continuous time."
@@ -197,15 +214,24 @@ def tune_command(
 ) -> None:
     """Design certified gains: maximise the force-loop rate, then the dissipation margin."""
     if report is not None:
-        _check_report_dir(report)
-    problem = load_problem_arg(problem_file)
+        check_report_dir(report)
+    problem_file = problem
+    problem = with_overrides(load_problem_arg(problem_file), lambda_max=lambda_max, phi=phi,
+                             lambda_min=lambda_min, k_min=k_min, k_max=k_max)
     if problem.gains is not None:
         # `tune` designs: a [gains] table is what it would replace (simulate, campaign and
         # report use the table's gains).
         problem = replace(problem, gains=None)
         if not quiet:
             typer.echo("note: the problem's [gains] are not used by tune; it designs new ones.", err=True)
-    run = design(problem, show_progress=False if quiet else None, solver=solver, sample_period=not continuous)
+    show = False if quiet else None
+    pb = problem_bounds(problem, show_progress=show)
+    with progress_bar(1, "design: ρ search (semidefinite programs)", show=show) as bar:
+        with warnings.catch_warnings():
+            if not as_json:  # the text states it, with its notes: one warning, not two
+                warnings.simplefilter("ignore", SolverInaccurateWarning)
+            run = design(problem, bounds=pb, solver=solver, sample_period=not continuous)
+        bar.advance()
     if as_json:
         emit_json(tune_json(run))
     else:
@@ -221,6 +247,10 @@ def tune_command(
 def tune_json(run: Design) -> dict:
     """The JSON document of ``lyapforce tune --json`` for a tuned design.
 
+    The keys of :func:`lyapforce.cli._common.design_json` (``bounds.kind`` says how the
+    bounds were obtained), then the design's own: rates, margins, limits, objective, solver
+    statistics and the certificate checks.
+
     Parameters
     ----------
     run : Design
@@ -233,15 +263,8 @@ def tune_json(run: Design) -> dict:
     r = run.tuned
     assert r is not None, "tune_json shows a tuned design"
     return {
-        "problem": run.problem.name,
-        "bounds": to_dict(run.plant),
-        "bounds_kind": run.bounds.kind,
-        "gains": to_dict(run.gains),
-        "rho": run.rho,
-        "certified": run.certified,
-        "scope": to_dict(theorem_scope(run.bounds.kind)),
+        **design_json(run),
         "decay_rate_scope": to_dict(LINEAR_SEARCH_ANY_SPD),
-        "gain_source": run.source,
         "force_rate": r.force_rate,
         "force_rate_max": r.force_rate_max,
         "margins": to_dict(r.check.margins),
@@ -253,26 +276,68 @@ def tune_json(run: Design) -> dict:
         "inaccurate": r.inaccurate,
         "check": to_dict(r.check),
         "robust_check": to_dict(r.robust_check),
-        "sample_period_status": run.sample_period,
-        "sampled": None if run.sampled is None else to_dict(run.sampled),
     }
 
 
-def _check_report_dir(path: Path) -> None:
+def check_report_dir(path: Path, option: str = "--report") -> None:
+    """Refuse a report folder that cannot be written, before any work is done.
+
+    Parameters
+    ----------
+    path : Path
+        The folder (created later when missing; its parent must exist).
+    option : str
+        The option that named it, for messages.
+
+    Raises
+    ------
+    SpecError
+        A file where the folder should be, a missing parent, or a read-only place.
+    """
     from ..errors import SpecError
 
     if path.exists() and not path.is_dir():
-        raise SpecError("--report", f"{str(path)!r} is a file; give a folder for report.html and report.pdf.")
+        raise SpecError(option, f"{str(path)!r} is a file; give a folder for report.html and report.pdf.")
     parent = path if path.exists() else path.parent
     if not parent.exists():
-        raise SpecError("--report", f"folder {str(parent)!r} does not exist; create it or choose another path.")
+        raise SpecError(option, f"folder {str(parent)!r} does not exist; create it or choose another path.")
     from .._io import OutputError, check_writable
 
     try:  # a read-only folder fails now, not after the work
         for name in ("report.html", "report.pdf"):
             check_writable(path / name) if path.is_dir() else check_writable(path, folder=True)
     except OutputError as exc:
-        raise SpecError("--report", str(exc)) from None
+        raise SpecError(option, str(exc)) from None
+
+
+def write_job_folder(job, out_dir: Path) -> list[Path]:  # noqa: ANN001 - JobResult, imported lazily
+    """Write a main job's ``report.html``, ``report.pdf`` and ``report.json`` to ``out_dir``.
+
+    The one writer of a report folder, for ``lyapforce tune --report DIR`` and
+    ``lyapforce report``.
+
+    Parameters
+    ----------
+    job : JobResult
+        The main job's result.
+    out_dir : Path
+        The folder (created when missing).
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    import json
+
+    from ..job import job_document
+    from ..report import write_reports
+
+    files = write_reports(job, out_dir)
+    doc = json.dumps(job_document(job), indent=2, allow_nan=False, ensure_ascii=False)
+    path = Path(out_dir) / REPORT_JSON
+    path.write_text(doc + "\n", encoding="utf-8")
+    return [files.html, files.pdf, path]
 
 
 def write_tune_report(
@@ -299,10 +364,7 @@ def write_tune_report(
     -------
     ReportFiles
     """
-    import json
-
-    from ..job import job_document, run_job
-    from ..report import write_reports
+    from ..job import run_job
 
     source = "built-in default" if problem_file is None else str(problem_file)
     command = "lyapforce tune" + ("" if problem_file is None else f" {problem_file}") + f" --report {out_dir}"
@@ -310,10 +372,10 @@ def write_tune_report(
         run.problem, show_progress=False if quiet else None, quick=quick, source=source, command=command,
         designed=run,
     )
-    files = write_reports(job, out_dir)
-    doc = json.dumps(job_document(job), indent=2, allow_nan=False, ensure_ascii=False)
-    (Path(out_dir) / REPORT_JSON).write_text(doc + "\n", encoding="utf-8")
-    return files
+    from ..report import ReportFiles
+
+    html, pdf, _ = write_job_folder(job, out_dir)
+    return ReportFiles(html=html, pdf=pdf)
 
 
 def register(app: typer.Typer) -> None:

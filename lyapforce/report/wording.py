@@ -54,7 +54,9 @@ RUN_METRICS: tuple[tuple[str, str, str], ...] = (
     ("contact_losses", "contact losses", ""),
     ("contact_loss_time", "time out of contact after first contact", "s"),
     ("max_penetration", "largest penetration", "m"),
-    ("v_nonincreasing", "V non-increasing", ""),
+    # "—" where V is not followed: not certified, full compensation, a sampled controller or
+    # contact lost (SimulationMetrics.v_nonincreasing is None); the label says so.
+    ("v_nonincreasing", "V (29) non-increasing (—: the proof does not cover the run)", ""),
 )
 
 #: (attribute of lyapforce.campaign.CampaignSummary, label, unit) shown in reports.

@@ -1,0 +1,284 @@
+"""One CLI grammar, one number formatter, no internal names in any output (issue 15 items 4, 6-8;
+issue 10 item 5)."""
+
+from __future__ import annotations
+
+import json
+import re
+import warnings
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+import typer.main
+from typer.testing import CliRunner
+
+from lyapforce import format as fmtmod
+from lyapforce import limits as limits_mod
+from lyapforce import tolerances as tol_mod
+from lyapforce.cli import app
+
+runner = CliRunner()
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+POINT = str(EXAMPLES / "point_mass.toml")
+GAINS = ["--kp", "2000", "--kd", "200", "--kf", "1", "--ki", "5"]
+ANALYSIS = ("check", "tune", "repair", "simulate", "campaign", "report")
+BOUND_FLAGS = {"--lambda-max", "--phi", "--lambda-min", "--k-min", "--k-max"}
+GAIN_FLAGS = {"--kp", "--kd", "--kf", "--ki"}
+
+#: A robot problem whose bounds are computed (the analytic point model): fast.
+ROBOT_POINT = """
+name = "point robot"
+[robot]
+name = "point"
+[workspace]
+lower = [-0.1, -0.1, -0.1]
+upper = [0.1, 0.1, 0.1]
+[environment]
+stiffness_min = 1.0e4
+stiffness_max = 4.0e4
+"""
+
+
+def _commands() -> dict:
+    return typer.main.get_command(app).commands
+
+
+# --- the formatter -------------------------------------------------------------------------------
+
+def test_report_and_cli_share_the_one_formatter():
+    from lyapforce.report import _format
+
+    assert _format.fmt is fmtmod.fmt and _format.fmt_vec is fmtmod.fmt_vec
+    assert _format.fmt_interval is fmtmod.fmt_interval
+
+
+@pytest.mark.parametrize("plain", [True, False])
+def test_vector_component_below_the_stated_tolerance_prints_as_zero_on_both_sides(plain):
+    """ZERO_RTOL times the largest component: just below prints 0, just above does not."""
+    big = 0.5
+    below = 0.9 * fmtmod.ZERO_RTOL * big
+    above = 1.1 * fmtmod.ZERO_RTOL * big
+    parts = fmtmod.fmt_vec([big, below, -below], plain=plain)[1:-1].split(", ")
+    assert parts[1:] == ["0", "0"]
+    parts = fmtmod.fmt_vec([big, above, -above], plain=plain)[1:-1].split(", ")
+    assert "0" not in parts[1:]
+    # the issue's case: 5.6e-13 beside 0.5 m
+    assert fmtmod.fmt_vec([0.5, 5.6e-13, -0.01], plain=True) == "(0.5, 0, -0.01)"
+
+
+def test_plain_style_pastes_back_and_typographic_style_reads():
+    for v in (1234.5, -0.000123456, 3.0e7, 1.0):
+        assert float(fmtmod.fmt(v, 6, plain=True)) == pytest.approx(v, rel=1e-5)
+    assert fmtmod.fmt(float("inf"), plain=True) == "inf" and fmtmod.fmt(float("inf")) == "∞"
+    assert fmtmod.fmt(-2.5) == fmtmod.MINUS + "2.5" and fmtmod.fmt(-2.5, plain=True) == "-2.5"
+    assert fmtmod.fmt(3.0, unit="N") == "3 N" and fmtmod.fmt(None, unit="N") == "—"
+    assert fmtmod.fmt(1e-7, zero_below=1e-6) == "0" and fmtmod.fmt(2e-6, zero_below=1e-6) != "0"
+
+
+# --- one grammar ---------------------------------------------------------------------------------
+
+def test_every_analysis_command_takes_problem_and_the_same_overrides():
+    cmds = _commands()
+    for name in ANALYSIS:
+        params = cmds[name].params
+        args = [p for p in params if p.param_type_name == "argument"]
+        assert [a.name for a in args] == ["problem"], name
+        assert not args[0].required, name
+        opts = {o for p in params if p.param_type_name == "option" for o in p.opts}
+        assert BOUND_FLAGS <= opts, (name, BOUND_FLAGS - opts)
+        if name != "tune":  # tune designs the gains; every other command takes them
+            assert GAIN_FLAGS <= opts, (name, GAIN_FLAGS - opts)
+        assert {"--quiet"} <= opts, name
+
+
+def test_the_shared_options_have_one_help_text():
+    cmds = _commands()
+    texts: dict[str, set[str]] = {}
+    for name in ANALYSIS:
+        for p in cmds[name].params:
+            for o in p.opts:
+                if o in BOUND_FLAGS | GAIN_FLAGS:
+                    texts.setdefault(o, set()).add(p.help)
+    assert all(len(v) == 1 for v in texts.values()), texts
+
+
+@pytest.mark.parametrize("name", [*ANALYSIS, "bounds", "derive", "validate"])
+def test_flags_are_shown_as_flags_in_help(name):
+    res = runner.invoke(app, [name, "--help"])
+    assert res.exit_code == 0, res.output
+    assert "<bool>" not in res.output
+    assert re.search(r"^\s+--help\s+Show", res.output, re.M)
+
+
+def test_check_takes_a_problem_file_with_given_bounds():
+    res = runner.invoke(app, ["check", POINT, *GAINS, "--json"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert doc["bounds"]["lambda_max"] == 6.0 and doc["bounds"]["phi"] == 4.0
+    assert doc["bounds"]["lambda_min"] == 2.0 and doc["bounds"]["kind"] == "given"
+    assert doc["linearized"] is not None  # the problem's stiffness range was used
+
+
+def test_check_computes_bounds_from_the_problems_robot(tmp_path):
+    from lyapforce.spec import load_problem
+    from lyapforce.workflow import problem_bounds
+
+    path = tmp_path / "robot.toml"
+    path.write_text(ROBOT_POINT)
+    res = runner.invoke(app, ["check", str(path), *GAINS, "--json"])
+    assert res.exit_code in (0, 1), res.output
+    doc = json.loads(res.stdout)
+    pb = problem_bounds(load_problem(path), show_progress=False)
+    assert doc["bounds"]["lambda_max"] == pytest.approx(pb.plant.lambda_max, rel=1e-12)
+    assert doc["bounds"]["phi"] == pytest.approx(pb.plant.phi, rel=1e-12, abs=1e-12)
+    assert doc["bounds"]["kind"] == str(pb.kind)
+    # bound flags win over the computed ones
+    res = runner.invoke(app, ["check", str(path), *GAINS, "--lambda-max", "6", "--phi", "4", "--json"])
+    assert json.loads(res.stdout)["bounds"]["lambda_max"] == 6.0
+
+
+def test_check_without_gains_or_bounds_says_what_to_give():
+    res = runner.invoke(app, ["check", POINT])
+    assert res.exit_code == 2 and "--kp, --kd, --kf, --ki" in res.output
+    res = runner.invoke(app, ["check", *GAINS])
+    assert res.exit_code == 2 and "--lambda-max" in res.output and "Traceback" not in res.output
+
+
+def test_report_without_arguments_writes_lyapforce_report(tmp_path, monkeypatch):
+    """The default folder is lyapforce-report/ (a file in its place is refused before any work)."""
+    monkeypatch.chdir(tmp_path)
+    Path("lyapforce-report").write_text("not a folder")
+    res = runner.invoke(app, ["report"])
+    assert res.exit_code == 2 and "'lyapforce-report' is a file" in res.output
+    res = runner.invoke(app, ["report", "--out", "x", "--html", "r.html"])
+    assert res.exit_code == 2 and "not both" in res.output
+
+
+@pytest.mark.slow
+def test_report_writes_the_folder_tune_report_writes(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    res = runner.invoke(app, ["report", POINT, "--quick", "--quiet"])
+    assert res.exit_code == 0, res.output
+    for name in ("report.html", "report.pdf", "report.json"):
+        assert (tmp_path / "lyapforce-report" / name).stat().st_size > 0
+
+
+def test_json_provenance_keys_are_the_same_in_every_command():
+    """bounds.kind (as in `bounds --json`), gain_source, certified, scope, sample_period_status."""
+    tune = json.loads(runner.invoke(app, ["tune", POINT, "--json", "-q"]).stdout)
+    sim = json.loads(runner.invoke(app, ["simulate", POINT, "--json", "-q", "--duration", "0.05"]).stdout)
+    for doc in (tune, sim):
+        assert {"bounds", "gain_source", "certified", "scope", "sample_period_status", "rho"} <= set(doc)
+        assert doc["bounds"]["kind"] == "given" and "bounds_kind" not in doc
+    assert tune["gains"] == sim["gains"] and tune["rho"] == pytest.approx(sim["rho"])
+
+
+# --- words, not internal names ------------------------------------------------------------------
+
+def _constant_names() -> set[str]:
+    from lyapforce import campaign, synthesis
+
+    names = set()
+    for mod in (tol_mod, limits_mod, synthesis, campaign):
+        names |= {n for n in vars(mod) if re.fullmatch(r"[A-Z][A-Z0-9_]{3,}", n)}
+    return names
+
+
+FAST_RUNS = [
+    ["check", POINT, *GAINS],
+    ["check", POINT, "--kp", "200", "--kd", "20", "--kf", "0", "--ki", "50"],  # not certified
+    ["tune", POINT],
+    ["repair", POINT, "--kp", "200", "--kd", "20", "--kf", "0", "--ki", "50"],
+    ["simulate", POINT, "--duration", "0.05"],
+    ["campaign", POINT, "--runs", "2", "--workers", "0", "--duration", "0.05"],
+    ["bounds", "--robot", "point", "--workspace", "-0.1:0.1,-0.1:0.1,-0.1:0.1", "--samples", "16"],
+    ["validate", POINT],
+]
+
+
+@pytest.mark.parametrize("args", FAST_RUNS, ids=lambda a: " ".join(a[:1] + a[2:4]))
+@pytest.mark.parametrize("as_json", [False, True], ids=["text", "json"])
+def test_no_internal_constant_name_in_any_output(args, as_json):
+    quiet = [] if args[0] == "validate" else ["-q"]
+    res = runner.invoke(app, [*args, *quiet, *(["--json"] if as_json else [])])
+    assert res.exit_code in (0, 1), res.output
+    found = set(re.findall(r"[A-Z][A-Z0-9_]{3,}", res.output)) & _constant_names()
+    assert not found, (found, res.output[:2000])
+
+
+def test_repair_states_an_inaccurate_solve_once(monkeypatch):
+    """The result's own WARNING line carries it in text; the Python warning is not echoed again."""
+    from lyapforce.cli import repair as repair_cli
+    from lyapforce.errors import SolverInaccurateWarning
+
+    real = repair_cli.repair
+    text = "CLARABEL: the repair rests on inaccurate or unresolved solves (stage x inaccurate)"
+
+    def inaccurate(*a, **k):
+        res = real(*a, **k)
+        warnings.warn(text, SolverInaccurateWarning, stacklevel=1)
+        return replace(res, inaccurate=True, stats=replace(res.stats, notes=("stage x inaccurate",)))
+
+    monkeypatch.setattr(repair_cli, "repair", inaccurate)
+    res = runner.invoke(app, ["repair", POINT, "--kp", "200", "--kd", "20", "--kf", "0", "--ki", "50"])
+    assert res.exit_code == 0, res.output
+    assert res.output.count("rests on inaccurate") == 1
+    assert res.output.count("stage x inaccurate") == 1
+    res = runner.invoke(app, ["repair", POINT, "--kp", "200", "--kd", "20", "--kf", "0", "--ki", "50", "--json"])
+    assert res.exit_code == 0
+    assert res.stderr.count("rests on inaccurate") == 1  # JSON on stdout, the warning once on stderr
+
+
+def test_simulate_explains_an_unevaluated_v():
+    from lyapforce.cli.simulate import V_NOT_EVALUATED
+
+    res = runner.invoke(app, ["simulate", POINT, "--duration", "0.05", "--controller", "full", "-q"])
+    assert res.exit_code == 0, res.output
+    assert V_NOT_EVALUATED in res.output and "n/a" not in res.output
+
+
+# --- progress names its stage --------------------------------------------------------------------
+
+def test_progress_bar_names_its_stage_and_updates_it():
+    from lyapforce._progress import progress_bar
+
+    with pytest.raises(ValueError, match="stage name"):
+        with progress_bar(1, "  ", show=False):
+            pass
+    with progress_bar(3, "main job: bounds", show=True) as bar:
+        assert bar._bar.tasks[0].description == "main job: bounds"
+        bar.stage("main job: simulations")
+        assert bar._bar.tasks[0].description == "main job: simulations"
+    with progress_bar(3, "x: y", show=False) as bar:  # off (not a TTY, --quiet): a no-op
+        bar.stage("z")
+        bar.advance()
+
+
+def test_main_job_names_every_stage(monkeypatch):
+    """Each stage of the main job shows its name on the bar before it runs."""
+    import lyapforce.job as job_mod
+    from lyapforce.spec import load_problem
+
+    seen: list[str] = []
+
+    class Recorder:
+        def advance(self, steps: int = 1) -> None:
+            pass
+
+        def stage(self, text: str) -> None:
+            seen.append(text)
+
+    from contextlib import contextmanager
+
+    @contextmanager
+    def fake_bar(total, description, *, show=None):
+        seen.append(description)
+        yield Recorder()
+
+    monkeypatch.setattr(job_mod, "progress_bar", fake_bar)
+    job_mod.run_job(load_problem(POINT), show_progress=True, quick=True)
+    assert seen[0] == "main job: bounds"
+    for stage in ("design", "certificate", "simulation 1/3", "campaign", "region", "beyond"):
+        assert any(stage in s for s in seen), (stage, seen)
+    assert all(s.startswith("main job: ") for s in seen)
