@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import os
 import sys
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
@@ -23,7 +24,7 @@ __all__ = [
     "guarded", "emit_json", "fail", "load_problem_arg", "output_path", "USAGE_ERROR", "INTERRUPTED",
     "BROKEN_PIPE", "num", "ProblemArg", "KpOpt", "KdOpt", "KfOpt", "KiOpt", "LambdaMaxOpt", "PhiOpt",
     "LambdaMinOpt", "KMinOpt", "KMaxOpt", "JsonFlag", "QuietFlag", "gain_flags", "with_overrides",
-    "bound_flags_given", "design_json",
+    "bound_flags_given", "design_json", "stage",
 ]
 
 #: Exit code for usage and input errors (bad flags, bad values, bad files).
@@ -151,6 +152,24 @@ def _flush_stdout() -> None:
         raise
     except OSError as exc:  # stdout redirected to a full disk: say so, it has no file name
         raise OutputError(f"cannot write to standard output: {exc.strerror or exc}.") from None
+
+
+@contextlib.contextmanager
+def stage(text: str, quiet: bool = False) -> Iterator[None]:
+    """A progress bar naming one step that has no bar of its own (imports, a solve, one run).
+
+    Parameters
+    ----------
+    text : str
+        The stage, ``"command: what runs"`` (``"report: loading the libraries"``).
+    quiet : bool
+        No bar (``--quiet``); it is also off when stderr is not a terminal.
+    """
+    from .._progress import progress_bar
+
+    with progress_bar(1, text, show=False if quiet else None) as bar:
+        yield
+        bar.advance()
 
 
 def emit_json(obj: Any) -> None:

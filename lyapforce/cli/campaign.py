@@ -31,6 +31,7 @@ from ._common import (
     load_problem_arg,
     num,
     output_path,
+    stage,
     with_overrides,
 )
 from .simulate import resolve_gains
@@ -101,7 +102,8 @@ def campaign_command(
     quiet: QuietFlag = False,
 ) -> None:
     """Run many simulations over sampled stiffness, plane tilt, payload and start."""
-    from ..campaign import run_campaign
+    with stage("campaign: loading the libraries", quiet):
+        from ..campaign import run_campaign
 
     output_path(plot, "--plot", (".png", ".svg"))
     prob = with_overrides(load_problem_arg(problem), lambda_max=lambda_max, phi=phi,

@@ -31,6 +31,7 @@ from ._common import (
     load_problem_arg,
     num,
     output_path,
+    stage,
     with_overrides,
 )
 
@@ -115,7 +116,8 @@ def report_command(
     # Check the outputs before the job runs (it takes tens of seconds).
     output_path(html, "--html", (".html", ".htm"))
     output_path(pdf, "--pdf", (".pdf",))
-    from ..job import run_job
+    with stage("report: loading the libraries", quiet):
+        from ..job import run_job
 
     prob = with_overrides(load_problem_arg(problem), lambda_max=lambda_max, phi=phi,
                           lambda_min=lambda_min, k_min=k_min, k_max=k_max)

@@ -34,6 +34,7 @@ from ._common import (
     load_problem_arg,
     num,
     output_path,
+    stage,
     with_overrides,
 )
 
@@ -159,7 +160,8 @@ def simulate_command(
     quiet: QuietFlag = False,
 ) -> None:
     """Simulate the arm in contact under the designed (or given) gains."""
-    from ..simulate import SensorModel, simulate
+    with stage("simulate: loading the libraries", quiet):
+        from ..simulate import SensorModel, simulate
 
     output_path(plot, "--plot", (".png", ".svg"))
     prob = with_overrides(load_problem_arg(problem), lambda_max=lambda_max, phi=phi,
@@ -187,10 +189,11 @@ def simulate_command(
             err=True,
         )
     sensor = SensorModel(noise_std=noise, filter_time_constant=sensor_filter, seed=seed)
-    res = simulate(
-        prob, choice.gains, controller=controller, scenario=scenario, rho=choice.rho,
-        duration=duration, sample_period=sample_period, integrator=integrator, sensor=sensor,
-    )
+    with stage(f"simulate: {scenario} run, {controller} controller", quiet):
+        res = simulate(
+            prob, choice.gains, controller=controller, scenario=scenario, rho=choice.rho,
+            duration=duration, sample_period=sample_period, integrator=integrator, sensor=sensor,
+        )
     if plot is not None:
         from ..plots import plot_simulation
 

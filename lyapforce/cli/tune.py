@@ -14,7 +14,6 @@ from pathlib import Path
 
 import typer
 
-from .._progress import progress_bar
 from ..errors import SolverInaccurateWarning
 from ..spec import to_dict
 from ..status import LINEAR_SEARCH_ANY_SPD, BoundsKind, SamplePeriodStatus, theorem_scope
@@ -33,6 +32,7 @@ from ._common import (
     guarded,
     load_problem_arg,
     num,
+    stage,
     with_overrides,
 )
 
@@ -226,12 +226,10 @@ def tune_command(
             typer.echo("note: the problem's [gains] are not used by tune; it designs new ones.", err=True)
     show = False if quiet else None
     pb = problem_bounds(problem, show_progress=show)
-    with progress_bar(1, "design: ρ search (semidefinite programs)", show=show) as bar:
-        with warnings.catch_warnings():
-            if not as_json:  # the text states it, with its notes: one warning, not two
-                warnings.simplefilter("ignore", SolverInaccurateWarning)
-            run = design(problem, bounds=pb, solver=solver, sample_period=not continuous)
-        bar.advance()
+    with stage("tune: design, ρ search (semidefinite programs)", quiet), warnings.catch_warnings():
+        if not as_json:  # the text states it, with its notes: one warning, not two
+            warnings.simplefilter("ignore", SolverInaccurateWarning)
+        run = design(problem, bounds=pb, solver=solver, sample_period=not continuous)
     if as_json:
         emit_json(tune_json(run))
     else:
