@@ -282,3 +282,17 @@ def test_main_job_names_every_stage(monkeypatch):
     for stage in ("design", "certificate", "simulation 1/3", "campaign", "region", "beyond"):
         assert any(stage in s for s in seen), (stage, seen)
     assert all(s.startswith("main job: ") for s in seen)
+
+
+def test_checks_repair_command_names_the_problem_and_runs():
+    import shlex
+
+    bad = ["--kp", "200", "--kd", "20", "--kf", "0", "--ki", "50"]
+    res = runner.invoke(app, ["check", POINT, *bad, "--json"])
+    assert res.exit_code == 1
+    line = json.loads(res.stdout)["repair_command"]
+    words = shlex.split(line)
+    assert words[:3] == ["lyapforce", "repair", POINT]
+    fixed = runner.invoke(app, [*words[1:], "--json"])
+    assert fixed.exit_code == 0, fixed.output
+    assert json.loads(fixed.stdout)["certified"] is True

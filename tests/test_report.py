@@ -523,7 +523,9 @@ def test_cli_report_end_to_end(cli_reports: tuple[Path, Path, Path]):
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["report"], "give --html FILE and/or --pdf FILE"),
+        # no output option: the folder lyapforce-report/ (tests/test_cli_grammar.py); a named
+        # folder is checked before the job runs
+        (["report", "--out", "no/such/folder/rep"], "does not exist"),
         (["report", "no/such/file.toml", "--html", "x.html"], "not found"),
         (["report", "--html", "report.txt"], "ending in .html or .htm"),
         (["report", "--pdf", "no/such/folder/r.pdf"], "does not exist"),

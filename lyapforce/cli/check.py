@@ -7,6 +7,8 @@ stderr, no traceback).
 
 from __future__ import annotations
 
+import shlex
+from pathlib import Path
 from typing import Annotated
 
 import typer
@@ -111,7 +113,9 @@ def render_check(res: CheckResult) -> str:
     return "\n".join(lines)
 
 
-def repair_command_line(res: CheckResult, stiffness: tuple[float, float] | None = None) -> str:
+def repair_command_line(
+    res: CheckResult, stiffness: tuple[float, float] | None = None, problem: Path | None = None
+) -> str:
     """The ``lyapforce repair`` command that finds the nearest certified gains to ``res.gains``.
 
     Parameters
@@ -120,16 +124,19 @@ def repair_command_line(res: CheckResult, stiffness: tuple[float, float] | None 
         The check of the gains.
     stiffness : (float, float), optional
         The stiffness range given to ``check``, N/m.
+    problem : Path, optional
+        The problem file given to ``check``: the command names it (its bounds, limits and
+        stiffness range then come from it) instead of spelling out the bounds.
 
     Returns
     -------
     str
     """
     g, b = res.gains, res.bounds
-    line = (
-        f"lyapforce repair --kp {num(g.kp)} --kd {num(g.kd)} --kf {num(g.kf)} --ki {num(g.ki)} "
-        f"--lambda-max {num(b.lambda_max)} --phi {num(b.phi)}"
-    )
+    gains = f"--kp {num(g.kp)} --kd {num(g.kd)} --kf {num(g.kf)} --ki {num(g.ki)}"
+    if problem is not None:
+        return f"lyapforce repair {shlex.quote(str(problem))} {gains}"
+    line = f"lyapforce repair {gains} --lambda-max {num(b.lambda_max)} --phi {num(b.phi)}"
     if b.lambda_min is not None:
         line += f" --lambda-min {num(b.lambda_min)}"
     if stiffness is not None:
@@ -137,7 +144,9 @@ def repair_command_line(res: CheckResult, stiffness: tuple[float, float] | None 
     return line
 
 
-def render_headline(res: CheckResult, lin=None, stiffness=None, *, kind: BoundsKind = BoundsKind.GIVEN) -> str:  # noqa: ANN001
+def render_headline(  # noqa: ANN001 - lazily imported types
+    res: CheckResult, lin=None, stiffness=None, *, kind: BoundsKind = BoundsKind.GIVEN, problem: Path | None = None
+) -> str:
     """The verdict with its scope and, when not certified, what the linearised loop does and how to repair.
 
     Parameters
@@ -150,6 +159,8 @@ def render_headline(res: CheckResult, lin=None, stiffness=None, *, kind: BoundsK
         The stiffness range, N/m.
     kind : BoundsKind
         How the bounds were obtained (the verdict's scope depends on it).
+    problem : Path, optional
+        The problem file given to ``check`` (for the repair command).
 
     Returns
     -------
@@ -169,7 +180,7 @@ def render_headline(res: CheckResult, lin=None, stiffness=None, *, kind: BoundsK
                 f"  linearised loop over the ranges: {state} (max Re λ = {num(lin.max_real_part)} 1/s; "
                 f"{LINEAR_SEARCH_ANY_SPD.short()})"
             )
-        lines.append(f"  nearest certified gains: {repair_command_line(res, stiffness)}")
+        lines.append(f"  nearest certified gains: {repair_command_line(res, stiffness, problem)}")
     return "\n".join(lines)
 
 
@@ -263,10 +274,10 @@ def check_command(
         doc["scope"] = to_dict(theorem_scope(kind))
         doc["linearized_scope"] = None if lin is None else to_dict(LINEAR_SEARCH_ANY_SPD)
         if not res.certified:
-            doc["repair_command"] = repair_command_line(res, stiffness)
+            doc["repair_command"] = repair_command_line(res, stiffness, problem)
         emit_json(doc)
     else:
-        typer.echo(render_headline(res, lin, stiffness, kind=kind))
+        typer.echo(render_headline(res, lin, stiffness, kind=kind, problem=problem))
         typer.echo("")
         typer.echo(render_check(res))
         typer.echo("")
