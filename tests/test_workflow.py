@@ -68,7 +68,10 @@ def _outputs(file: Path | None, monkeypatch: pytest.MonkeyPatch, tmp_path: Path)
     out["report"] = (dataclasses.asdict(g), job.design.rho)
     out["report certificate"] = (dataclasses.asdict(g), job.check.certificate.rho)
     # What the report command prints is the job's design.
-    assert f"gains kp={g.kp:.6g} kd={g.kd:.6g} kf={g.kf:.6g} ki={g.ki:.6g} (certified)" in result.stdout
+    assert (
+        f"gains k_P = {g.kp:.6g} N/m, k_D = {g.kd:.6g} N·s/m, k_F = {g.kf:.6g}, k_I = {g.ki:.6g} 1/s (certified)"
+        in result.stdout
+    )
     return out
 
 

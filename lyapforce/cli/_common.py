@@ -261,12 +261,32 @@ QuietFlag = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars
 
 
 def gain_flags(kp: float | None, kd: float | None, kf: float | None, ki: float | None) -> dict[str, float]:
-    """The gains given on the command line, ``{"kp": ...}`` for those present."""
+    """The gains given on the command line, ``{"kp": ...}`` for those present.
+
+    Parameters
+    ----------
+    kp, kd, kf, ki : float or None
+        The ``--kp``, ``--kd``, ``--kf``, ``--ki`` flags (None: not given).
+
+    Returns
+    -------
+    dict of str to float
+    """
     return {k: float(v) for k, v in (("kp", kp), ("kd", kd), ("kf", kf), ("ki", ki)) if v is not None}
 
 
 def bound_flags_given(lambda_max: float | None, phi: float | None, lambda_min: float | None) -> bool:
-    """Whether any bound override was given."""
+    """Whether any bound override was given.
+
+    Parameters
+    ----------
+    lambda_max, phi, lambda_min : float or None
+        The ``--lambda-max``, ``--phi``, ``--lambda-min`` flags (None: not given).
+
+    Returns
+    -------
+    bool
+    """
     return any(v is not None for v in (lambda_max, phi, lambda_min))
 
 
