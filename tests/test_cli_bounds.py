@@ -66,7 +66,7 @@ def test_builtin_arms_give_bounds(args: list[str]) -> None:
 def test_text_output_and_defaults() -> None:
     code, out, _ = _run("--robot", "point", "--quiet", "--samples", "16")
     assert code == 0
-    assert "lambda_max" in out and "guaranteed" in out and "sampled estimate" not in out
+    assert "λ_M" in out and "guaranteed" in out and "sampled estimate" not in out  # text symbols
     assert "m/rad" not in out  # the point model is prismatic: no σ_min(J) in m/rad
     assert "[0.3, -0.1, 0.1] .. [0.5, 0.1, 0.2]" in out  # the default problem's box
 
