@@ -529,6 +529,11 @@ def api_page() -> str:
             continue
         obj = getattr(lyapforce, name)
         module = getattr(obj, "__module__", None) or "lyapforce"
+        if not hasattr(sys.modules.get(module), name):
+            # An alias (e.g. simulate.GainChoice = workflow.Design): document it where the
+            # alias name lives, so that autosummary can import it by that name.
+            module = next((m for m, mod in sorted(sys.modules.items())
+                           if m.startswith("lyapforce.") and getattr(mod, name, None) is obj), "lyapforce")
         by_module.setdefault(module, []).append(name)
     lines = [
         "API reference",
