@@ -200,10 +200,26 @@ def simulate_command(
         float | None, typer.Option("--sample-period", help="Controller period T, s; 0 for continuous time.")
     ] = None,
     integrator: Annotated[str, typer.Option("--integrator", help="rk4 or semi-implicit.")] = "rk4",
-    noise: Annotated[float, typer.Option("--noise", help="Force-sensor noise std, N (digital runs).")] = 0.0,
+    noise: Annotated[
+        float | None, typer.Option("--noise", help="Force-sensor noise std, N (digital runs; default the problem's [sensor]).")
+    ] = None,
     sensor_filter: Annotated[
-        float, typer.Option("--filter", help="Force-sensor first-order filter time constant, s.")
-    ] = 0.0,
+        float | None, typer.Option("--filter", help="Force-sensor filter time constant 1/(2π f_c), s (0: none).")
+    ] = None,
+    delay_samples: Annotated[
+        int | None, typer.Option("--delay-samples", help="Force-signal delay, samples (default the problem's).")
+    ] = None,
+    integral: Annotated[str | None, typer.Option("--integral", help=INTEGRAL_HELP)] = None,
+    integral_limit: Annotated[
+        float | None, typer.Option("--integral-limit", help="Clamp of the integral, N s (integral = clamped).")
+    ] = None,
+    contact_threshold: Annotated[
+        float | None, typer.Option("--contact-threshold", help="Force threshold of in_contact, N (default f_d/10).")
+    ] = None,
+    approach_speed_limit: Annotated[
+        float | None,
+        typer.Option("--approach-speed-limit", help="Largest speed of the position set point, m/s (default: step)."),
+    ] = None,
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the sensor noise (>= 0).")] = 0,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
     plot: Annotated[Path | None, typer.Option("--plot", help="Save the run's figure (.png or .svg).")] = None,
@@ -216,8 +232,17 @@ def simulate_command(
     output_path(plot, "--plot", (".png", ".svg"))
     prob = with_overrides(load_problem_arg(problem), lambda_max=lambda_max, phi=phi,
                           lambda_min=lambda_min, k_min=k_min, k_max=k_max)
+    prob = controller_overrides(prob, integral, integral_limit, contact_threshold, approach_speed_limit)
     from ..simulate import simulation_problem
 
+    # The sensor flags override the problem's [sensor]; checked before any tuning.
+    base = SensorModel.from_spec(prob.sensor, seed)
+    sensor = replace(
+        base,
+        noise_std=base.noise_std if noise is None else noise,
+        filter_time_constant=base.filter_time_constant if sensor_filter is None else sensor_filter,
+        delay_samples=base.delay_samples if delay_samples is None else delay_samples,
+    )
     prob, sim_note = simulation_problem(prob)
     if sim_note and not quiet:
         typer.echo(f"note: {sim_note}", err=True)
@@ -238,7 +263,6 @@ def simulate_command(
             f"T = {num(T)} s; this run uses T = {num(sample_period)} s.",
             err=True,
         )
-    sensor = SensorModel(noise_std=noise, filter_time_constant=sensor_filter, seed=seed)
     with stage(f"simulate: {scenario} run, {controller} controller", quiet):
         res = simulate(
             prob, choice.gains, controller=controller, scenario=scenario, rho=choice.rho,
