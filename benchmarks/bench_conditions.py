@@ -1,6 +1,15 @@
-"""Throughput of :func:`lyapforce.conditions.check_many` (target: >= 1e6 gain sets per second).
+"""Throughput of :func:`lyapforce.conditions.check_many` (targets: >= 1e6 gain sets per second
+at 1e6 sets; >= 2e6 sets/s at 1e7 sets with peak working memory <= 300 MB).
 
 Rows:
+
+- ``check_many`` on 1e7 random gain sets in a fresh subprocess (its default chunks): sets per
+  second of CPU time and of wall time, and its peak memory by ``tracemalloc`` in a second
+  subprocess: the working memory above the inputs and the results (what the chunks bound; the
+  target), and the results themselves (12 arrays of 1e7 entries, ~1 GB, which any caller of a
+  1e7-set evaluation holds) with the process's ``ru_maxrss``. Peer (self): the same call with
+  ``chunk=None`` (one pass, the previous behaviour) in its own subprocess; ratio = its CPU
+  time / ours, and the verdicts of the two are compared on every set.
 
 - ``check_many`` on 1e6 random gain sets (point-mass bounds, with λ_m): the full verdict —
   window, ρ rule, slacks, closed-form eigenvalues of every certificate block, margins.
@@ -13,7 +22,12 @@ Rows:
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 from _row import Row
@@ -32,6 +46,80 @@ def _sets(n: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
         rng.uniform(0, 5, n),
         rng.uniform(0.5, 50, n),
     )
+
+
+_BIG = """
+import json, resource, sys, time, tracemalloc
+import numpy as np
+from lyapforce.conditions import check_many
+n, chunk, trace = int(sys.argv[1]), sys.argv[2], sys.argv[3] == "1"
+rng = np.random.default_rng(0)
+kp, kd = rng.uniform(100, 5000, n), rng.uniform(10, 500, n)
+kf, ki = rng.uniform(0, 5, n), rng.uniform(0.5, 50, n)
+kw = dict(lambda_max=6.0, phi=4.0, lambda_min=2.0)
+check_many(kp[:10], kd[:10], kf[:10], ki[:10], **kw)  # lambdify warm-up
+if chunk != "default":  # "none": one pass; else a number of sets
+    kw["chunk"] = None if chunk == "none" else int(chunk)
+if trace:
+    tracemalloc.start()
+t0, c0 = time.perf_counter(), time.process_time()
+res = check_many(kp, kd, kf, ki, **kw)
+wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+out = dict(wall=wall, cpu=cpu, maxrss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3,
+           certified=float(res.certified.mean()), digest=int(np.packbits(res.certified).sum()))
+if trace:
+    cur, peak = tracemalloc.get_traced_memory()
+    out.update(result_mb=cur / 1e6, transient_mb=(peak - cur) / 1e6)
+else:
+    np.save(sys.argv[4], res.certified)
+print(json.dumps(out))
+"""
+
+
+def _big(n: int, chunk: str, trace: bool, verdicts: Path) -> dict:
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1]) + os.pathsep + env.get("PYTHONPATH", "")
+    p = subprocess.run(
+        [sys.executable, "-c", _BIG, str(n), chunk, "1" if trace else "0", str(verdicts)],
+        capture_output=True, text=True, env=env, check=True,
+    )
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def _big_rows() -> list[Row]:
+    import tempfile
+
+    n = 10_000_000
+    with tempfile.TemporaryDirectory() as tmp:
+        ours = _big(n, "default", False, Path(tmp) / "ours.npy")
+        mem = _big(n, "default", True, Path(tmp) / "unused.npy")
+        one = _big(n, "none", False, Path(tmp) / "one.npy")
+        agree = bool(np.array_equal(np.load(Path(tmp) / "ours.npy"), np.load(Path(tmp) / "one.npy")))
+    cpu_rate, wall_rate = n / ours["cpu"], n / ours["wall"]
+    return [
+        Row(
+            "check_many at 1e7 sets, chunked (CPU time)",
+            cpu_rate,
+            "sets/s",
+            ">= 2e+06 sets/s",
+            cpu_rate >= 2e6,
+            one["cpu"] / ours["cpu"],
+            f"self: peer = the same call with chunk=None ({n / one['cpu']:.3g} sets/s CPU, "
+            f"maxrss {one['maxrss_mb']:.0f} MB); ratio = peer CPU / ours; wall {wall_rate:.3g} sets/s "
+            f"(loaded machine); verdicts agree on all 1e7: {agree}",
+        ),
+        Row(
+            "check_many at 1e7 sets: peak working memory",
+            mem["transient_mb"],
+            "MB",
+            "<= 300 MB",
+            mem["transient_mb"] <= 300,
+            None,
+            f"tracemalloc peak above inputs and results; the results themselves {mem['result_mb']:.0f} MB, "
+            f"inputs {4 * 8 * n / 1e6:.0f} MB, process maxrss {ours['maxrss_mb']:.0f} MB "
+            f"(one pass: {one['maxrss_mb']:.0f} MB)",
+        ),
+    ]
 
 
 def rows() -> list[Row]:
@@ -60,7 +148,7 @@ def rows() -> list[Row]:
             f">= {TARGET:.0e} sets/s",
             rate >= TARGET,
             peer * rate,
-            f"{n:.0e} sets, best of 3 ({best:.3f} s), {100 * res.certified.mean():.1f}% certified; peer: scalar "
+            f"{n:.0e} sets, best of 3 ({best:.3f} s wall), {100 * res.certified.mean():.1f}% certified; peer: scalar "
             f"check() loop ({peer * 1e6:.0f} us/set, 6x6 eigvalsh); ratio = peer/ours; verdicts agree on {m}: {agree}",
         )
     ]
@@ -98,6 +186,7 @@ def rows() -> list[Row]:
             f"positivity agrees: {bool(np.mean(pos == ours.certified) > 0.999)}",
         )
     )
+    out.extend(_big_rows())
     return out
 
 

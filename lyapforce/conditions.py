@@ -739,48 +739,49 @@ def check(
     )
 
 
-def check_many(
-    kp: Any,
-    kd: Any,
-    kf: Any,
-    ki: Any,
-    *,
-    lambda_max: Any,
-    phi: Any,
-    lambda_min: Any = None,
-    rho: Any = None,
-) -> CheckArrays:
-    """Vectorised :func:`check` over arrays of gain sets (and bounds), broadcasting.
+#: Gain sets evaluated at once by :func:`check_many` (its default ``chunk``). Every closed form
+#: allocates a few temporaries per set; in blocks of this size they stay at a few MB whatever
+#: the input size and mostly in cache, where one 1e7-set pass allocates ~2.5 GB of them and
+#: runs 2-3x slower (chunks of 1e4-2e4 were the fastest measured; see
+#: benchmarks/bench_conditions.py).
+CHECK_MANY_CHUNK = 20_000
 
-    Parameters
-    ----------
-    kp, kd, kf, ki : array_like
-        Gains (N/m, N·s/m, 1, 1/s); broadcast together.
-    lambda_max, phi : array_like
-        λ_M and Φ, kg.
-    lambda_min : array_like, optional
-        λ_m, kg (adds the β = λ_m block of (40)).
-    rho : array_like, optional
-        ρ per gain set, 1/s; default: the rule of :func:`check`.
 
-    Returns
-    -------
-    CheckArrays
+def _chunks(shape: tuple[int, ...], chunk: int) -> Any:
+    """Index tuples (of ints and one slice) that tile ``shape`` in blocks of <= ``chunk`` sets.
 
-    Raises
-    ------
-    SpecError
-        If any entry is negative, zero where it must be positive, or not finite (the message
-        gives the first offending index), or λ_m > λ_M.
+    Blocks run along the leading axis; when one slice ``[i]`` of it already holds more than
+    ``chunk`` sets, each is tiled in turn along the next axis. Every index is a basic index, so
+    the inputs' broadcast views are sliced without copying.
     """
-    kp_ = _array("gains.kp", kp)
-    kd_ = _array("gains.kd", kd)
-    kf_ = _array("gains.kf", kf, allow_zero=True)
-    ki_ = _array("gains.ki", ki)
-    lM, ph, lm = _check_bounds(lambda_max, phi, lambda_min)
-    r = None if rho is None else _array("rho", rho)
-    with np.errstate(all="ignore"):  # overflowing entries give NaN/inf: not certified
-        c = _core(kp_, kd_, kf_, ki_, lM, ph, lm, r, CERTIFICATE_EIG_RTOL)
+    if not shape:
+        yield ()
+        return
+    per = math.prod(shape[1:])
+    if per <= chunk or len(shape) == 1:
+        step = max(1, chunk // max(per, 1))
+        for i in range(0, shape[0], step):
+            yield (slice(i, min(i + step, shape[0])),)
+        return
+    for i in range(shape[0]):
+        for rest in _chunks(shape[1:], chunk):
+            yield (i, *rest)
+
+
+#: The entries of :func:`_core`'s result that :class:`CheckArrays` holds.
+_RESULT_KEYS = (
+    "certified", "nonempty", "lo", "up", "rho", "slack", "rel",
+    "dissipation", "dissipation_scaled", "robustness",
+)
+
+
+def _empty_like_result(v: Any, shape: tuple[int, ...]) -> Any:
+    if isinstance(v, dict):
+        return {eq: np.empty(shape, dtype=np.asarray(a).dtype) for eq, a in v.items()}
+    return np.empty(shape, dtype=np.asarray(v).dtype)
+
+
+def _check_arrays(c: Mapping[str, Any]) -> CheckArrays:
     return CheckArrays(
         certified=np.asarray(c["certified"]),
         window_nonempty=np.asarray(c["nonempty"]),
@@ -793,6 +794,89 @@ def check_many(
         dissipation_scaled=np.asarray(c["dissipation_scaled"]),
         robustness=c["robustness"],
     )
+
+
+def check_many(
+    kp: Any,
+    kd: Any,
+    kf: Any,
+    ki: Any,
+    *,
+    lambda_max: Any,
+    phi: Any,
+    lambda_min: Any = None,
+    rho: Any = None,
+    chunk: int | None = CHECK_MANY_CHUNK,
+) -> CheckArrays:
+    """Vectorised :func:`check` over arrays of gain sets (and bounds), broadcasting.
+
+    The broadcast inputs are evaluated in blocks of at most ``chunk`` gain sets, each written
+    into preallocated result arrays, so the working memory beyond the inputs and the results is
+    bounded by the chunk and not by the input size. Every operation is elementwise, so the
+    results do not depend on ``chunk`` (tested against ``chunk=None`` to 1e-15 relative).
+
+    Parameters
+    ----------
+    kp, kd, kf, ki : array_like
+        Gains (N/m, N·s/m, 1, 1/s); broadcast together.
+    lambda_max, phi : array_like
+        λ_M and Φ, kg.
+    lambda_min : array_like, optional
+        λ_m, kg (adds the β = λ_m block of (40)).
+    rho : array_like, optional
+        ρ per gain set, 1/s; default: the rule of :func:`check`.
+    chunk : int or None
+        Largest number of gain sets evaluated at once (default :data:`CHECK_MANY_CHUNK`);
+        ``None`` evaluates everything in one pass.
+
+    Returns
+    -------
+    CheckArrays
+
+    Raises
+    ------
+    SpecError
+        If any entry is negative, zero where it must be positive, or not finite (the message
+        gives the first offending index), or λ_m > λ_M, or ``chunk`` is not a positive integer.
+    """
+    if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1):
+        raise SpecError("chunk", f"must be a positive integer or None; got {chunk!r}.")
+    kp_ = _array("gains.kp", kp)
+    kd_ = _array("gains.kd", kd)
+    kf_ = _array("gains.kf", kf, allow_zero=True)
+    ki_ = _array("gains.ki", ki)
+    lM, ph, lm = _check_bounds(lambda_max, phi, lambda_min)
+    r = None if rho is None else _array("rho", rho)
+    inputs = [kp_, kd_, kf_, ki_, lM, ph] + [x for x in (lm, r) if x is not None]
+    shape = np.broadcast_shapes(*(x.shape for x in inputs))
+    size = math.prod(shape)
+    if chunk is None or size <= chunk:
+        with np.errstate(all="ignore"):  # overflowing entries give NaN/inf: not certified
+            c = _core(kp_, kd_, kf_, ki_, lM, ph, lm, r, CERTIFICATE_EIG_RTOL)
+        return _check_arrays(c)
+
+    def view(x: np.ndarray | None) -> np.ndarray | None:
+        return None if x is None else np.broadcast_to(x, shape)
+
+    vkp, vkd, vkf, vki, vlM, vph, vlm, vr = (view(x) for x in (kp_, kd_, kf_, ki_, lM, ph, lm, r))
+    out: dict[str, Any] | None = None
+    for idx in _chunks(shape, chunk):
+        with np.errstate(all="ignore"):
+            c = _core(
+                vkp[idx], vkd[idx], vkf[idx], vki[idx], vlM[idx], vph[idx],
+                None if vlm is None else vlm[idx], None if vr is None else vr[idx],
+                CERTIFICATE_EIG_RTOL,
+            )
+        if out is None:
+            out = {k: _empty_like_result(v, shape) for k, v in c.items() if k in _RESULT_KEYS}
+        for k, dst in out.items():
+            if isinstance(dst, dict):
+                for eq, a in dst.items():
+                    a[idx] = c[k][eq]
+            else:
+                dst[idx] = c[k]
+    assert out is not None  # size > chunk >= 1: at least one block
+    return _check_arrays(out)
 
 
 # --------------------------------------------------------------------------- linearised speed

@@ -260,6 +260,49 @@ def test_check_many_agrees_with_check(rng):
         assert r.margins.dissipation == pytest.approx(many.dissipation[i], rel=1e-9, abs=1e-9)
 
 
+def _assert_same_check_arrays(a, b, rtol=1e-15):
+    """Verdicts equal exactly; every float result equal to ``rtol`` relative (NaN where NaN)."""
+    assert a.certified.shape == b.certified.shape
+    assert np.array_equal(a.certified, b.certified)
+    assert np.array_equal(a.window_nonempty, b.window_nonempty)
+    floats = [(a.rho_lower, b.rho_lower), (a.rho_upper, b.rho_upper), (a.rho, b.rho),
+              (a.dissipation, b.dissipation), (a.dissipation_scaled, b.dissipation_scaled),
+              (a.robustness, b.robustness)]
+    floats += [(a.slack[eq], b.slack[eq]) for eq in a.slack]
+    floats += [(a.relative_slack[eq], b.relative_slack[eq]) for eq in a.relative_slack]
+    for x, y in floats:
+        x, y = np.broadcast_to(x, a.certified.shape), np.broadcast_to(y, a.certified.shape)
+        np.testing.assert_allclose(x, y, rtol=rtol, atol=0.0, equal_nan=True)
+
+
+@pytest.mark.parametrize(
+    "chunk, shape",
+    [(7, (1000,)), (1, (13,)), (64, (30, 40)), (5, (3, 40)), (999, (1000,))],
+    ids=["1d-chunk7", "1d-chunk1", "2d-rows", "2d-inside-rows", "1d-one-short"],
+)
+def test_check_many_chunks_agree_with_one_pass(rng, chunk, shape):
+    # chunk smaller than the input: the same verdicts and slacks as chunk=None (one pass),
+    # with λ_m given and a per-set ρ on some inputs, and bounds broadcast along an axis
+    kp, kd = rng.uniform(100, 5000, shape), rng.uniform(10, 500, shape)
+    kf, ki = rng.uniform(0, 5, shape), rng.uniform(0.5, 50, shape)
+    lM = rng.uniform(4, 8, shape[-1])  # broadcast along the last axis
+    kw = dict(lambda_max=lM, phi=4.0, lambda_min=2.0)
+    one = check_many(kp, kd, kf, ki, **kw, chunk=None)
+    assert 0.05 < one.certified.mean() < 0.95  # both verdicts present
+    _assert_same_check_arrays(check_many(kp, kd, kf, ki, **kw, chunk=chunk), one)
+    rho = rng.uniform(0.1, 5, shape)
+    _assert_same_check_arrays(
+        check_many(kp, kd, kf, ki, **kw, rho=rho, chunk=chunk),
+        check_many(kp, kd, kf, ki, **kw, rho=rho, chunk=None),
+    )
+
+
+def test_check_many_chunk_must_be_positive_integer():
+    for bad in (0, -3, 2.5, True):
+        with pytest.raises(SpecError, match="chunk"):
+            check_many(1e3, 1e2, 1.0, 5.0, lambda_max=6.0, phi=4.0, chunk=bad)
+
+
 # --------------------------------------------------------------------------- certificate
 def test_certificate_contents_and_residuals():
     g = Gains(kp=2000, kd=200, kf=1, ki=5)
