@@ -22,7 +22,8 @@ contact force error (continuous: the spring is physical). The controller compute
 
 the force integral by forward Euler (``σ`` is ``s_n`` of (22)); in continuous time this
 is exactly (27). The plant is discretised exactly, ``Φ = e^{A_p T}``,
-``Γ = ∫_0^T e^{A_p s} ds B_p`` (one ``scipy.linalg.expm`` of the augmented matrix), and
+``Γ = ∫_0^T e^{A_p s} ds B_p`` (in closed form, since ``A_p⁴ = −ω² A_p²`` with
+``ω² = k nᵀB⁻¹n``; ``scipy.linalg.expm`` of the augmented matrix for any other A), and
 
 * no delay, state ``(p, σ)`` (7): ``A_cl = [[Φ + Γ K_p, Γ K_σ], [T c_e, 1]]``;
 * one-sample delay, state ``(p, σ, w_{j-1})`` (10):
@@ -43,6 +44,7 @@ damping raises T_max). ``max_sample_period(gains, ...)`` reports the limit itsel
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -61,7 +63,7 @@ from .closedloop import (
 )
 from .errors import SpecError
 from .spec import Gains, PlantBounds, Problem
-from .tolerances import SAMPLED_BISECTION_RTOL, SAMPLED_SPECTRAL_RTOL
+from .tolerances import SAMPLED_BISECTION_RTOL, SAMPLED_CLOSED_FORM_RTOL, SAMPLED_SPECTRAL_RTOL
 
 __all__ = [
     "SampledVerdict",
@@ -120,8 +122,83 @@ def _plant(B: Any, stiffness: float, normal: Any) -> tuple[np.ndarray, np.ndarra
     return F[:6, :6], Bp, F[6:7, :6]
 
 
+#: Below this |ωT| the functions of :func:`_zoh_coefficients` are summed as Taylor series
+#: (their closed forms lose digits to cancellation there); 12 terms reach 1e-23 at |ωT| = 1.
+_SERIES_BELOW = 1.0
+_SERIES_TERMS = 12
+
+
+def _zoh_coefficients(a: float) -> tuple[float, float, float]:
+    """``f₂ = (1 − cos a)/a²``, ``f₃ = (a − sin a)/a³``, ``f₄ = (a²/2 − 1 + cos a)/a⁴``.
+
+    The power-series coefficients of ``cos`` and ``sin`` with the first terms removed:
+    ``f_p(a) = Σ_j (−1)^j a^{2j} / (2j + p)!``, summed directly for ``|a| < 1``.
+    """
+    if abs(a) < _SERIES_BELOW:
+        a2 = a * a
+        out = []
+        for p in (2, 3, 4):
+            term, total = 1.0 / math.factorial(p), 0.0
+            for j in range(_SERIES_TERMS):
+                total += term
+                term *= -a2 / ((2 * j + p + 1) * (2 * j + p + 2))
+            out.append(total)
+        return out[0], out[1], out[2]
+    h = math.sin(0.5 * a)
+    return (
+        2.0 * h * h / (a * a),
+        (a - math.sin(a)) / a**3,
+        (0.5 * a * a - 2.0 * h * h) / a**4,
+    )
+
+
+def _zoh_terms(A: np.ndarray, Bp: np.ndarray) -> tuple[Any, ...] | None:
+    r"""The T-independent part of the closed-form ZOH of :func:`_zoh_at` (``None``: no closed form).
+
+    The linearised contact plant ``A_p = [[0, G], [−I, 0]]``, ``G = k B⁻¹ n nᵀ``, has
+    ``S = A_p² = −diag(G, G)`` and ``G² = ω² G`` with ``ω² = k nᵀ B⁻¹ n`` (rank one), so
+    every power of ``A_p`` above the first is ``(−ω²)^{m−1} S`` or ``A_p`` times it. ω² is
+    read off ``tr S = −2ω²`` and the identity ``S² + ω² S = 0`` is checked on ``A`` itself to
+    :data:`~lyapforce.tolerances.SAMPLED_CLOSED_FORM_RTOL`, so a matrix without this
+    structure gets ``None`` (and ``expm``).
+    """
+    S = A @ A
+    w2 = -0.5 * float(np.trace(S))
+    s_norm = float(np.linalg.norm(S))
+    if not (w2 > 0.0 and np.isfinite(s_norm) and s_norm > 0.0):
+        return None
+    if not np.linalg.norm(S @ S + w2 * S) <= SAMPLED_CLOSED_FORM_RTOL * w2 * s_norm:
+        return None
+    AS = A @ S
+    return math.sqrt(w2), np.eye(A.shape[0]), A, S, AS, Bp, A @ Bp, S @ Bp, AS @ Bp
+
+
+def _zoh_at(terms: tuple[Any, ...], t: float) -> tuple[np.ndarray, np.ndarray]:
+    r"""``Φ = e^{At}`` and ``Γ = ∫₀ᵗ e^{As} ds B_p`` from :func:`_zoh_terms`, with no ``expm``.
+
+    Summing the series of ``e^{At}`` and of its integral, with ``a = ωt``:
+
+    .. math::
+
+        Φ = I + tA + t^2 f_2(a)\,S + t^3 f_3(a)\,AS, \qquad
+        Γ = \bigl(tI + \tfrac{t^2}{2} A + t^3 f_3(a)\,S + t^4 f_4(a)\,AS\bigr) B_p
+
+    (:func:`_zoh_coefficients`).
+    """
+    w, eye, A, S, AS, Bp, ABp, SBp, ASBp = terms
+    f2, f3, f4 = _zoh_coefficients(w * t)
+    t2, t3 = t * t, t * t * t
+    Phi = eye + t * A + (t2 * f2) * S + (t3 * f3) * AS
+    Gam = t * Bp + (0.5 * t2) * ABp + (t3 * f3) * SBp + (t3 * t * f4) * ASBp
+    return Phi, Gam
+
+
 def discretize(A: np.ndarray, Bp: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretisation: ``Φ = e^{AT}``, ``Γ = ∫₀ᵀ e^{As} ds B``.
+
+    For the contact plant (``A⁴ = −ω² A²``, checked) by the closed form of
+    :func:`_zoh_at`, with no matrix exponential; otherwise from one ``expm`` of the
+    augmented matrix ``[[A, B], [0, 0]] T`` (Van Loan).
 
     Parameters
     ----------
@@ -135,13 +212,19 @@ def discretize(A: np.ndarray, Bp: np.ndarray, T: float) -> tuple[np.ndarray, np.
     Returns
     -------
     Phi, Gamma : ndarray
-        From one ``expm`` of ``[[A, B], [0, 0]] T``.
+        The discrete state and input matrices.
     """
+    t = _period(T)
+    A = np.asarray(A, dtype=float)
+    Bp = np.asarray(Bp, dtype=float)
+    terms = _zoh_terms(A, Bp)
+    if terms is not None:
+        return _zoh_at(terms, t)
     n, m = Bp.shape
     M = np.zeros((n + m, n + m))
     M[:n, :n] = A
     M[:n, n:] = Bp
-    E = scipy.linalg.expm(M * _period(T))
+    E = scipy.linalg.expm(M * t)
     return E[:n, :n], E[:n, n:]
 
 
@@ -151,6 +234,38 @@ def _controller(gains: Gains, stiffness: float, n: np.ndarray) -> tuple[np.ndarr
     H0 = loop_rows(0.0, 0.0, 0.0, 0.0, stiffness, n)  # the spring k n nᵀ e, part of the plant
     K = H - H0
     return K[:, :6], K[:, 6:7]
+
+
+def _loop(gains: Gains, B: Any, stiffness: float, n: np.ndarray) -> tuple[Any, ...]:
+    """The T-independent parts of :func:`discrete_closed_loop` at one ``(B, k)``.
+
+    Plant, controller and the closed-form ZOH terms (:func:`_zoh_terms`), computed once per
+    vertex and reused for every T of a scan or bisection.
+    """
+    A, Bp, ce = _plant(B, stiffness, n)
+    Kp, Ks = _controller(gains, stiffness, n)
+    return A, Bp, ce, Kp, Ks, _zoh_terms(A, Bp)
+
+
+def _closed_loop_at(loop: tuple[Any, ...], t: float, delay: bool) -> np.ndarray:
+    """``A_cl`` (module docstring) from :func:`_loop` at period ``t`` (s, already checked)."""
+    A, Bp, ce, Kp, Ks, terms = loop
+    if terms is not None:
+        Phi, Gam = _zoh_at(terms, t)
+    else:
+        Phi, Gam = discretize(A, Bp, t)
+    if not delay:
+        top = np.hstack([Phi + Gam @ Kp, Gam @ Ks])
+        bottom = np.hstack([t * ce, np.ones((1, 1))])
+        return np.vstack([top, bottom])
+    Acl = np.zeros((10, 10))
+    Acl[:6, :6] = Phi
+    Acl[:6, 7:] = Gam
+    Acl[6, :6] = t * ce[0]
+    Acl[6, 6] = 1.0
+    Acl[7:, :6] = Kp
+    Acl[7:, 6:7] = Ks
+    return Acl
 
 
 def discrete_closed_loop(
@@ -186,21 +301,7 @@ def discrete_closed_loop(
     """
     t = _period(T)
     n = unit_normal(normal)
-    A, Bp, ce = _plant(B, stiffness, n)
-    Phi, Gam = discretize(A, Bp, t)
-    Kp, Ks = _controller(gains, stiffness, n)
-    if not delay:
-        top = np.hstack([Phi + Gam @ Kp, Gam @ Ks])
-        bottom = np.hstack([t * ce, np.ones((1, 1))])
-        return np.vstack([top, bottom])
-    Acl = np.zeros((10, 10))
-    Acl[:6, :6] = Phi
-    Acl[:6, 7:] = Gam
-    Acl[6, :6] = t * ce[0]
-    Acl[6, 6] = 1.0
-    Acl[7:, :6] = Kp
-    Acl[7:, 6:7] = Ks
-    return Acl
+    return _closed_loop_at(_loop(gains, B, stiffness, n), t, bool(delay))
 
 
 def spectral_radius(
@@ -295,6 +396,31 @@ class SampledVerdict:
     lambda_min_assumed: bool = False
 
 
+def _verdict_over(
+    loops: list[tuple[Any, ...]],
+    pts: list[tuple[np.ndarray, float]],
+    bounds: PlantBounds,
+    t: float,
+    delay: bool,
+) -> SampledVerdict:
+    """:func:`sampled_verdict` at period ``t`` from the vertices' :func:`_loop` parts."""
+    worst = (-1.0, np.eye(3), 0.0)
+    for loop, (B, k) in zip(loops, pts, strict=True):
+        r = float(np.max(np.abs(np.linalg.eigvals(_closed_loop_at(loop, t, delay)))))
+        if r > worst[0]:
+            worst = (r, B, k)
+    return SampledVerdict(
+        stable=bool(worst[0] < 1.0 - SAMPLED_SPECTRAL_RTOL),
+        spectral_radius=float(worst[0]),
+        worst_B=tuple(tuple(float(v) for v in row) for row in worst[1]),
+        worst_k=float(worst[2]),
+        sample_period=t,
+        delay=bool(delay),
+        samples=len(pts),
+        lambda_min_assumed=inertia_range(bounds).assumed,
+    )
+
+
 def sampled_verdict(
     gains: Gains,
     bounds: PlantBounds,
@@ -333,22 +459,9 @@ def sampled_verdict(
     """
     t = _period(T)
     n = unit_normal(normal, stiffness)
-    worst = (-1.0, np.eye(3), 0.0)
     pts = _samples(bounds, stiffness, n, vertices, n_grid)
-    for B, k in pts:
-        r = spectral_radius(gains, B, k, t, delay=delay, normal=n)
-        if r > worst[0]:
-            worst = (r, B, k)
-    return SampledVerdict(
-        stable=bool(worst[0] < 1.0 - SAMPLED_SPECTRAL_RTOL),
-        spectral_radius=float(worst[0]),
-        worst_B=tuple(tuple(float(v) for v in row) for row in worst[1]),
-        worst_k=float(worst[2]),
-        sample_period=t,
-        delay=bool(delay),
-        samples=len(pts),
-        lambda_min_assumed=inertia_range(bounds).assumed,
-    )
+    loops = [_loop(gains, B, k, n) for B, k in pts]
+    return _verdict_over(loops, pts, bounds, t, bool(delay))
 
 
 @dataclass(frozen=True)
@@ -425,17 +538,12 @@ def max_sample_period(
     if lo_t >= hi_t:
         raise SpecError("t_min", f"t_min = {lo_t!r} must be below t_max = {hi_t!r}.")
 
+    n = unit_normal(normal, stiffness)
+    pts = _samples(bounds, stiffness, n, vertices, n_grid)
+    loops = [_loop(gains, B, k, n) for B, k in pts]  # once: only T changes below
+
     def verdict(t: float) -> SampledVerdict:
-        return sampled_verdict(
-            gains,
-            bounds,
-            stiffness,
-            t,
-            delay=delay,
-            vertices=vertices,
-            n_grid=n_grid,
-            normal=normal,
-        )
+        return _verdict_over(loops, pts, bounds, _period(t), bool(delay))
 
     v = verdict(lo_t)
     if not v.stable:

@@ -74,6 +74,12 @@ SAMPLED_SPECTRAL_RTOL = 1e-9
 #: Relative width at which the bisection for the largest sample period T stops.
 SAMPLED_BISECTION_RTOL = 1e-4
 
+#: The closed-form zero-order-hold discretisation (no ``expm``) is used when the state
+#: matrix satisfies ``A⁴ + ω² A² = 0`` (the linearised contact plant does, exactly) to this
+#: relative residual, ``‖S² + ω² S‖ <= tol · ω² ‖S‖`` with ``S = A²``; otherwise
+#: ``scipy.linalg.expm`` of the augmented matrix is used.
+SAMPLED_CLOSED_FORM_RTOL = 1e-12
+
 # --- simulate (closed-loop runs) ---------------------------------------------------------
 #: Relative band around f_dn within which the normal force counts as settled.
 SETTLING_FORCE_RTOL = 2e-2

@@ -7,6 +7,7 @@ import json
 import control
 import numpy as np
 import pytest
+import scipy.linalg
 
 from lyapforce import linear as L
 from lyapforce import sampled as S
@@ -31,6 +32,75 @@ def test_discretisation_matches_python_control(rng):
     d = control.c2d(control.ss(A, Bp, np.eye(6), np.zeros((6, 3))), T, method="zoh")
     assert np.allclose(Phi, d.A, rtol=1e-10, atol=1e-12)
     assert np.allclose(Gam, d.B, rtol=1e-10, atol=1e-14)
+
+
+def _expm_zoh(A, Bp, T):
+    """Van Loan: Φ and Γ from scipy's expm of the augmented matrix (the independent reference)."""
+    n, m = Bp.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:] = A, Bp
+    E = scipy.linalg.expm(M * T)
+    return E[:n, :n], E[:n, n:]
+
+
+def test_closed_form_discretisation_matches_expm_on_random_loops(rng):
+    # random inertia (Haar rotation, eigenvalues 0.1-30 kg), stiffness 1e2-1e6 N/m, normal,
+    # T from 1e-6 s to 1 s (ωT from ~1e-5 to ~1e3, both sides of the series switch at 1)
+    seen_series = seen_direct = False
+    for _ in range(40):
+        Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        B = Q @ np.diag(rng.uniform(0.1, 30.0, 3)) @ Q.T
+        k = 10 ** rng.uniform(2, 6)
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        A, Bp = S.plant_matrices(B, k, n)
+        assert S._zoh_terms(A, Bp) is not None  # the closed form, not expm, is what is tested
+        w = np.sqrt(k * n @ np.linalg.solve(B, n))
+        for T in np.geomspace(1e-6, 1.0, 9):
+            Phi, Gam = S.discretize(A, Bp, T)
+            Phi_r, Gam_r = _expm_zoh(A, Bp, T)
+            # both are rounded: their difference grows like eps·ωT (measured <= 7e-15·ωT)
+            tol = 1e-13 * max(1.0, w * T)
+            assert np.linalg.norm(Phi - Phi_r) <= tol * np.linalg.norm(Phi_r)
+            assert np.linalg.norm(Gam - Gam_r) <= tol * np.linalg.norm(Gam_r)
+            seen_series |= w * T < S._SERIES_BELOW
+            seen_direct |= w * T >= S._SERIES_BELOW
+    assert seen_series and seen_direct
+
+
+def test_zoh_coefficients_against_mpmath_either_side_of_the_series_switch(rng):
+    import mpmath  # a dependency of sympy
+    mpmath.mp.dps = 80  # f₄ at a = 1e-8 cancels 33 digits
+    a_s = np.concatenate([[1e-8, 1 - 1e-12, 1.0, 1 + 1e-12], 10 ** rng.uniform(-4, 3, 40)])
+    for a in a_s:
+        x = mpmath.mpf(float(a))
+        ref = ((1 - mpmath.cos(x)) / x**2, (x - mpmath.sin(x)) / x**3,
+               (x**2 / 2 - 1 + mpmath.cos(x)) / x**4)
+        for got, want in zip(S._zoh_coefficients(float(a)), ref, strict=True):
+            assert got == pytest.approx(float(want), rel=1e-14)
+
+
+def test_unstructured_matrix_falls_back_to_expm(rng):
+    A, Bp = rng.normal(size=(6, 6)), rng.normal(size=(6, 3))
+    assert S._zoh_terms(A, Bp) is None
+    Phi, Gam = S.discretize(A, Bp, 0.3)
+    Phi_r, Gam_r = _expm_zoh(A, Bp, 0.3)
+    assert np.array_equal(Phi, Phi_r) and np.array_equal(Gam, Gam_r)
+
+
+@pytest.mark.parametrize("delay", [False, True], ids=["no-delay", "delay"])
+def test_sample_period_limit_unchanged_by_the_closed_form(monkeypatch, delay):
+    # the job's T_max (max_sample_period, default samples and aligned vertices) with the
+    # closed form against the same bisection through scipy's expm
+    fast = [S.max_sample_period(GAINS, BOUNDS, K, delay=delay, vertices=v)
+            for v in ("isotropic", "aligned")]
+    monkeypatch.setattr(S, "_zoh_terms", lambda A, Bp: None)
+    ref = [S.max_sample_period(GAINS, BOUNDS, K, delay=delay, vertices=v)
+           for v in ("isotropic", "aligned")]
+    for f, r in zip(fast, ref, strict=True):
+        assert f.max_period == pytest.approx(r.max_period, rel=1e-9)
+        assert f.bracket == pytest.approx(r.bracket, rel=1e-9)
+        assert f.inside.spectral_radius == pytest.approx(r.inside.spectral_radius, rel=1e-12)
 
 
 def test_small_period_recovers_the_continuous_loop():
