@@ -12,7 +12,9 @@ from typing import Any
 class Row:
     """One line of the benchmark table.
 
-    ``met`` is None when there is no target; ``ratio`` is None when no peer ran.
+    ``met`` is None when there is no target; ``ratio`` is None when no peer ran. ``self_peer``
+    marks a row whose peer is the project itself (another of its own code paths, not another
+    tool): its ratio is printed with "self" beside it.
     """
 
     name: str
@@ -22,6 +24,7 @@ class Row:
     met: bool | None = None
     ratio: float | None = None
     note: str = ""
+    self_peer: bool = False
 
     def value_text(self) -> str:
         return f"{self.value:.4g} {self.unit}"
@@ -30,7 +33,9 @@ class Row:
         return "" if self.met is None else ("yes" if self.met else "NO")
 
     def ratio_text(self) -> str:
-        return "" if self.ratio is None else f"{self.ratio:.3g}"
+        if self.ratio is None:
+            return ""
+        return f"{self.ratio:.3g} self" if self.self_peer else f"{self.ratio:.3g}"
 
 
 def best_of(fn: Callable[[], Any], repeat: int = 3) -> tuple[float, Any]:

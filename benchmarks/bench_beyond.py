@@ -4,22 +4,32 @@ Rows:
 
 * polytopic SDP (parameter-dependent P, 4 isotropic vertices), one re-solve of the compiled
   DPP problem with Clarabel, default problem's stiffness range, gains (1000, 100, 1, 5):
-  best wall time, target < 50 ms. Peer: the same problem with SCS (eps 1e-7); ratio =
-  Clarabel / SCS. Both certificates are re-checked in numpy (note).
+  best wall time, target < 50 ms. Peer: the same compiled problem with SCS (eps 1e-7),
+  every solve **cold** (``warm_start=False``: cvxpy otherwise warm-starts SCS from the
+  previous solution of identical data, which then takes 0 iterations); its iteration count
+  is in the note; ratio = SCS / Clarabel. Both certificates are re-checked in numpy (note).
 * the same with the 16 aligned vertices.
 * first solve, including cvxpy compilation (Clarabel), for reference.
 * exact (Routh–Hurwitz, vectorised) stable region on a 200 x 200 (k_P, k_D) grid with the
   (41)–(43) region beside it: wall time, target < 0.1 s. Peer: numpy eigenvalues of
   F_0(λ_M I, k_max) point by point (timed on 400 points, scaled to the grid); ratio =
-  peer / ours.
-* largest sample period (scan + bisection over 9 isotropic (β, k) samples): target < 0.5 s.
+  peer / ours (self: the project's own F_0).
+* largest sample period (scan + bisection over 9 isotropic (β, k) samples), without and with
+  the one-sample delay, as the job's beyond stage runs it: target < 0.5 s. Peer (self): the
+  same bisection with the ZOH by ``scipy.linalg.expm`` of the augmented matrix at every
+  (vertex, T) — the previous method; ratio = peer / ours; the note gives both expm counts
+  and whether the two T_max agree to 1e-9.
 
 Each timing is the best of a few repetitions.
 """
 
 from __future__ import annotations
 
+import functools
+from unittest import mock
+
 import numpy as np
+import scipy.linalg
 from _row import Row, best_of
 
 from lyapforce import linear as L
@@ -47,10 +57,14 @@ def _sdp_rows(vertices: str, target_s: float) -> list[Row]:
     times, certs = {}, {}
     for s, prob in probs.items():
         prob.solve(GAINS)  # compile
+        if s == "SCS":  # the same work from the same state: no warm start from the last solve
+            prob._problem.solve = functools.partial(prob._problem.solve, warm_start=False)
         times[s], certs[s] = _best(lambda prob=prob: prob.solve(GAINS))
+    scs_iters = probs["SCS"]._problem.solver_stats.num_iters
     note = (
         f"{certs['CLARABEL'].n_constraints} vertices; certified: Clarabel "
-        f"{certs['CLARABEL'].certified}, SCS {certs['SCS'].certified}; ratio = Clarabel/SCS"
+        f"{certs['CLARABEL'].certified}, SCS {certs['SCS'].certified}; peer: SCS cold "
+        f"({times['SCS'] * 1e3:.1f} ms, {scs_iters} iterations); ratio = SCS/Clarabel"
     )
     rows = [
         Row(
@@ -59,7 +73,7 @@ def _sdp_rows(vertices: str, target_s: float) -> list[Row]:
             "ms",
             f"< {target_s * 1e3:g} ms",
             times["CLARABEL"] < target_s,
-            times["CLARABEL"] / times["SCS"],
+            times["SCS"] / times["CLARABEL"],
             note,
         )
     ]
@@ -97,21 +111,49 @@ def _grid_row() -> Row:
         "< 100 ms",
         t_ours < 0.1,
         t_peer_full / t_ours,
-        f"certified share {rc.certified_share:.3f} (Φ = {BOUNDS.phi:g} kg), "
+        f"peer (self): numpy eigvals of the project's F_0 per point; certified share {rc.certified_share:.3f} (Φ = {BOUNDS.phi:g} kg), "
         f"{rc.certified_linear_share:.3f} at Φ = 0; ratio = eigenvalue loop / vectorised",
+        self_peer=True,
     )
 
 
+def _both_limits() -> list[S.SamplePeriodLimit]:
+    return [S.max_sample_period(GAINS, BOUNDS, K, delay=d) for d in (False, True)]
+
+
+def _counting_expm() -> tuple[list[int], object]:
+    calls = [0]
+    real = scipy.linalg.expm
+
+    def expm(*args, **kwargs):  # noqa: ANN002, ANN003
+        calls[0] += 1
+        return real(*args, **kwargs)
+
+    return calls, expm
+
+
 def _sampled_row() -> Row:
-    t, lim = _best(lambda: S.max_sample_period(GAINS, BOUNDS, K), repeat=3)
+    calls, expm = _counting_expm()
+    with mock.patch.object(scipy.linalg, "expm", expm):
+        _both_limits()
+        n_ours = calls[0]
+    t, lims = _best(_both_limits, repeat=3)
+    calls[0] = 0
+    with mock.patch.object(scipy.linalg, "expm", expm), mock.patch.object(S, "_zoh_terms", lambda A, Bp: None):
+        t_peer, ref = _best(_both_limits, repeat=1)
+    n_peer = calls[0]
+    same = all(abs(a.max_period - b.max_period) <= 1e-9 * b.max_period for a, b in zip(lims, ref, strict=True))
     return Row(
-        "largest sample period (bisection)",
+        "largest sample period (bisection), without and with delay",
         t * 1e3,
         "ms",
         "< 500 ms",
         t < 0.5,
-        None,
-        f"T_max = {lim.max_period * 1e3:.3f} ms (no delay), bracket rtol 1e-4",
+        t_peer / t,
+        f"T_max = {lims[0].max_period * 1e3:.3f} / {lims[1].max_period * 1e3:.3f} ms, bracket rtol 1e-4; "
+        f"closed-form ZOH, {n_ours} expm calls; peer (self): expm at every (vertex, T), plant and controller built once per vertex as ours, {n_peer} calls "
+        f"({t_peer * 1e3:.0f} ms); ratio = peer/ours; T_max agree to 1e-9: {same}",
+        self_peer=True,
     )
 
 

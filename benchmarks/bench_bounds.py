@@ -111,6 +111,7 @@ def rows() -> list[Row]:
             target=f"< {TARGET_S:g} s",
             met=t_ours < TARGET_S,
             ratio=t_peer / t_ours,
+            self_peer=True,
             note=f"peer = same search, FD dB/dx via IK ({t_peer:.3g} s); peer/ours; max rel. diff {diff:.1e}",
         ),
         Row(
@@ -120,6 +121,7 @@ def rows() -> list[Row]:
             target=f"< {TARGET_WORST_S:g} s",
             met=t_worst < TARGET_WORST_S,
             ratio=t_worst / t_ours,
+            self_peer=True,
             note=f"ratio = worst / one branch; lambda_max {worst.lambda_max:.4g} kg on "
             f"{worst.lambda_max_at.branch}, {len(worst.branches)} branches",
         ),
@@ -135,6 +137,7 @@ def rows() -> list[Row]:
             value=t_exact / 200 * 1e6,
             unit="µs",
             ratio=t_fd / t_exact,
+            self_peer=True,
             note=f"peer = central differences through IK ({t_fd / 200 * 1e6:.3g} µs); peer/ours; rel. err {err:.1e}",
         )
     )
@@ -155,6 +158,7 @@ def rows() -> list[Row]:
             value=t_vec * 1e3,
             unit="ms",
             ratio=t_loop / t_vec,
+            self_peer=True,
             note=f"peer = per-point Python loop ({t_loop * 1e3:.3g} ms); peer/ours; max rel. diff {agree:.1e}",
         )
     )

@@ -107,6 +107,7 @@ def _big_rows() -> list[Row]:
             f"self: peer = the same call with chunk=None ({n / one['cpu']:.3g} sets/s CPU, "
             f"maxrss {one['maxrss_mb']:.0f} MB); ratio = peer CPU / ours; wall {wall_rate:.3g} sets/s "
             f"(loaded machine); verdicts agree on all 1e7: {agree}",
+            self_peer=True,
         ),
         Row(
             "check_many at 1e7 sets: peak working memory",
@@ -150,6 +151,7 @@ def rows() -> list[Row]:
             peer * rate,
             f"{n:.0e} sets, best of 3 ({best:.3f} s wall), {100 * res.certified.mean():.1f}% certified; peer: scalar "
             f"check() loop ({peer * 1e6:.0f} us/set, 6x6 eigvalsh); ratio = peer/ours; verdicts agree on {m}: {agree}",
+            self_peer=True,
         )
     ]
 

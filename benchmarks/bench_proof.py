@@ -60,6 +60,7 @@ def _row(robot, ws, label: str) -> Row:  # noqa: ANN001
         f"<= {TIME_LIMIT_S:g} s, gaps <= {100 * TOL:g} %",
         met,
         ratio=t / t_sampled,
+        self_peer=True,
         note=(
             f"{status}; {p.boxes} boxes; gap lambda_max {100 * p.gap_lambda_max:.2f} %, "
             f"phi {100 * p.gap_phi:.2f} %, lambda_min {100 * p.gap_lambda_min:.2f} %, "

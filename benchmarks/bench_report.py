@@ -50,6 +50,7 @@ def rows() -> list[Row]:
             target=f"< {JOB_TARGET_S:g} s",
             met=t_full < JOB_TARGET_S,
             ratio=t_full / t_quick,
+            self_peer=True,
             note=f"ratio = full / quick mode ({t_quick:.2g} s); warm process (derive() cached); {stages}",
         ),
         Row("report: figures (matplotlib SVG)", t_fig, "s", note="best of 2"),
@@ -59,6 +60,7 @@ def rows() -> list[Row]:
             t_pdf,
             "s",
             ratio=t_pdf / t_html,
+            self_peer=True,
             note="ratio = PDF / HTML render time, same figures",
         ),
     ]

@@ -293,7 +293,7 @@ def rows() -> list[Row]:
     out.append(Row(
         "  peer: the Python loop around Pinocchio (project vs itself)", DURATION / wall_py,
         "x real time", target=f"trajectories within {TRAJ_RTOL:g}", met=err <= TRAJ_RTOL,
-        ratio=wall_py / wall_c,
+        ratio=wall_py / wall_c, self_peer=True,
         note=(f"ratio = Python wall / compiled ({wall_py * 1e3:.0f} ms / {wall_c * 1e3:.1f} ms); "
               f"max over samples and trajectories of |python - compiled| / max|python| = {err:.1e}"),
     ))
@@ -330,7 +330,7 @@ def rows() -> list[Row]:
     wall_si_py, _ = _best(lambda: run("python", "semi-implicit"), repeat=3)
     out.append(Row(
         "simulate UR5 contact 5 s, T=1 ms ZOH, semi-implicit, compiled core", DURATION / wall_si,
-        "x real time", ratio=wall_si_py / wall_si,
+        "x real time", ratio=wall_si_py / wall_si, self_peer=True,
         note=(f"ratio = Python loop wall / compiled ({wall_si_py * 1e3:.0f} ms / {wall_si * 1e3:.1f} ms; "
               f"project vs itself); converged={res_si.metrics.converged}"),
     ))

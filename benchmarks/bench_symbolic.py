@@ -95,7 +95,8 @@ def rows() -> list[Row]:
     agree = all(peer_res[i][j] == bool(res[j][i]) for i in range(m) for j in range(3))
     out.append(Row(
         "conditions (41)-(43), lambdified numpy, per point", ours * 1e6, "us", ratio=peer / ours,
-        note=f"peer: sympy .subs per point ({peer * 1e6:.0f} us); ratio = peer/ours; verdicts agree on {m} points: {agree}",
+        self_peer=True,
+        note=f"peer (self): sympy .subs on the derived relations, per point ({peer * 1e6:.0f} us); ratio = peer/ours; verdicts agree on {m} points: {agree}",
     ))
     return out
 

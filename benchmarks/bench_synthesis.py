@@ -95,6 +95,7 @@ def rows() -> list[Row]:
                 f"{r_direct.stats.solver_time * 1e3:.1f} ms, process CPU time {cpu_direct * 1e3:.0f} ms "
                 f"(wall exceeds it on a loaded machine); peer (self): the cvxpy path "
                 f"{t_cvx * 1e3:.0f} ms; ratio = cvxpy/direct; |Δω*|/ω* = {dw:.1e}",
+                self_peer=True,
             )
         )
 
@@ -107,6 +108,7 @@ def rows() -> list[Row]:
             ratio=c_cvx / c_direct,
             note=f"imports, derivation, block split included; peer (self): the cvxpy path "
             f"{c_cvx:.2f} s (cvxpy import and compilation); ratio = cvxpy/direct",
+            self_peer=True,
         )
     )
 

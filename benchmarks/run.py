@@ -8,7 +8,8 @@ Usage::
 Each ``benchmarks/bench_<name>.py`` defines ``rows() -> list[Row]`` and is picked up by
 its name (e.g. ``bench_fuzz.py``: the CLI fuzz run, cases per second and outcome counts). A row states what
 was measured, the value, the target, and where a peer ran in the same process, the
-ratio ours/peer (or peer/ours, as its note says).
+ratio ours/peer (or peer/ours, as its note says); a ratio marked "self" compares the project
+with itself (another of its own code paths), not with another tool.
 """
 
 from __future__ import annotations
