@@ -1284,21 +1284,33 @@ def _worst_over_branches(
             f"{robot.name}: no IK branch reaches the centre {_fmt(centre)} m of the box; move the box."
         )
     parts: list[ProvenBounds] = []
+
+    def not_proved(reason: str) -> ProofBudgetError:
+        # The worst case needs every branch: bounds of the branches done so far do not bound
+        # it, so no partial result is attached (the message lists them, by branch).
+        done = "; ".join(
+            f"{p.branch}: λ_m ≥ {p.lambda_min:.6g} kg, λ_M ≤ {p.lambda_max:.6g} kg, Φ ≤ {p.phi:.6g} kg"
+            for p in parts
+        ) or "none"
+        return ProofBudgetError(
+            f"{robot.name}: {reason} The worst case over the branches {', '.join(names)} is not "
+            f"proved (branches proved so far: {done}); raise max_boxes/time_limit or shrink the box."
+        )
+
     for b in names:
         left = time_limit - (time.perf_counter() - t0)
         used = sum(p.boxes for p in parts)
         if left <= 0 or used >= max_boxes:
-            raise ProofBudgetError(
-                f"{robot.name}: the budget ran out after the branches {', '.join(p.branch for p in parts)} "
-                f"of {', '.join(names)}; raise max_boxes/time_limit.",
-                partial=parts[-1] if parts else None,
+            raise not_proved(f"the budget ran out before branch {b}.")
+        try:
+            parts.append(
+                proven_bounds(
+                    robot, ws, branch=b, e_max=em, x_inf=x_inf, tol=tol, max_boxes=max_boxes - used,
+                    time_limit=left, run_sampled=run_sampled,
+                )
             )
-        parts.append(
-            proven_bounds(
-                robot, ws, branch=b, e_max=em, x_inf=x_inf, tol=tol, max_boxes=max_boxes - used,
-                time_limit=left, run_sampled=run_sampled,
-            )
-        )
+        except ProofBudgetError as exc:
+            raise not_proved(f"branch {b}: {exc}") from None
 
     def pick(key: str, worst: str) -> ProvenBounds:
         f = min if worst == "min" else max

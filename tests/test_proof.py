@@ -313,3 +313,15 @@ def test_worst_branch_dominates_every_branch(arms):
     for b in p.branches:
         dense = _dense_sample(robot, dataclasses.replace(ws, branch=b.branch), 40)
         _assert_encloses(p, dense["lam_min"], dense["lam_max"], dense["phi"], dense["sigma"])
+
+
+def test_worst_case_budget_out_claims_no_bounds(arms):
+    # The worst case over branches needs every branch: when the budget runs out on one, no
+    # partial result may stand for "worst" (one branch's bounds would understate it: a bench
+    # run saw a "proven" λ_M below the sampled worst case that way).
+    robot = arms["ur5"]
+    ws = _box((0.42, 0.05, 0.2), 0.002, "worst")
+    with pytest.raises(proof.ProofBudgetError) as err:
+        proof.proven_bounds(robot, ws, tol=1e-6, max_boxes=4, time_limit=60)
+    assert err.value.partial is None
+    assert "is not proved" in str(err.value)
