@@ -832,6 +832,39 @@ class _Record:
     diverged: str | None = None
     t_diverged: float | None = None
 
+    def add(self, t: float, q: Array, qd: Array, x: Array, J: Array, xdot: Array, f: Array,
+            fm: Array, tau: Array, integral: Array, x_d: Array) -> None:
+        """Record one sample of both loops (the state the law acted on, and its output)."""
+        self.t.append(t)
+        self.q.append(q)
+        self.qd.append(qd)
+        self.x.append(x)
+        self.J.append(J)
+        self.xdot.append(xdot)
+        self.f.append(f)
+        self.fm.append(fm)
+        self.tau.append(tau)
+        self.integral.append(integral)
+        self.xd.append(x_d)
+
+    def diverges(self, t: float, x: Array, xdot: Array, x_inf: Array, r2: float,
+                 v2max: float) -> bool:
+        """Whether the sample at ``t`` fails the divergence test (recording why, when it does)."""
+        ex = x - x_inf
+        if ex @ ex < r2 and xdot @ xdot < v2max:  # False for NaN too
+            return False
+        self.diverged, self.t_diverged = _divergence(x, xdot, x_inf), t
+        return True
+
+
+def _sense(kin: Callable[[Array], tuple[Array, Array]], q: Array, qd: Array, n: Array, c0: float,
+           k: float, zero: Array) -> tuple[Array, Array, Array, float, Array]:
+    """What a sample measures: x, J, ``ẋ = J q̇``, the penetration ``δ = nᵀx − nᵀx₀`` and the
+    contact force ``f = k δ n`` of (6)/(8) (zero off the plane)."""
+    x, J = kin(q)
+    delta = float(n @ x) - c0
+    return x, J, J @ qd, delta, (k * delta) * n if delta > 0.0 else zero
+
 
 def _divergence(x: Array, xdot: Array, x_inf: Array) -> str:
     """Why a sample failed the divergence test of the loops."""
@@ -843,6 +876,19 @@ def _divergence(x: Array, xdot: Array, x_inf: Array) -> str:
     if d2 >= tol.DIVERGENCE_DISTANCE**2:
         return f"left the {tol.DIVERGENCE_DISTANCE:g} m ball around x_inf"
     return f"end-effector speed above {tol.DIVERGENCE_SPEED:g} m/s"
+
+
+def _samples(setup: _Setup, sensor: SensorModel, T: float,
+             duration: float) -> tuple[int, int, Array | None]:
+    """The sample grid of a digital run (Python and compiled loops alike): the number of
+    periods, the first sample at or after the set-point change, and the seeded sensor noise of
+    every sample (None without noise)."""
+    steps = int(round(duration / T))
+    i_switch = int(math.ceil(setup.t_switch / T - 1e-9)) if setup.t_switch > 0 else 0
+    noise = None
+    if sensor.noise_std > 0:
+        noise = np.random.default_rng(sensor.seed).normal(0.0, sensor.noise_std, size=(steps + 1, 3))
+    return steps, i_switch, noise
 
 
 def _run_digital(
@@ -861,12 +907,8 @@ def _run_digital(
     aba = robot.forward_dynamics
     c0 = float(n @ x0)
     zero = np.zeros(3)
-    steps = int(round(duration / T))
+    steps, i_switch, noise = _samples(setup, sensor, T, duration)
     h = T / substeps
-    i_switch = int(math.ceil(setup.t_switch / T - 1e-9)) if setup.t_switch > 0 else 0
-    noise = None
-    if sensor.noise_std > 0:
-        noise = np.random.default_rng(sensor.seed).normal(0.0, sensor.noise_std, size=(steps + 1, 3))
     chain = None
     if sensor.filter_time_constant > 0 or sensor.delay_samples > 0:
         from .sampled import sensor_chain
@@ -900,13 +942,8 @@ def _run_digital(
             x_d = setup.setpoint(t)
         elif i == i_switch:
             x_d = setup.x_d1
-        x, J = kin(q)
-        xdot = J @ qd
-        delta = float(n @ x) - c0
-        f = (k * delta) * n if delta > 0.0 else zero
-        ex = x - x_inf
-        if not (ex @ ex < r2 and xdot @ xdot < v2max):  # also catches NaN
-            rec.diverged, rec.t_diverged = _divergence(x, xdot, x_inf), t
+        x, J, xdot, delta, f = _sense(kin, q, qd, n, c0, k, zero)
+        if rec.diverges(t, x, xdot, x_inf, r2, v2max):
             break
         fm = f if noise is None else f + noise[i]
         if chain is not None:
@@ -917,17 +954,7 @@ def _run_digital(
             fm = cs @ S + ds * raw
             S = As @ S + np.outer(bs, raw)
         tau = law(q, qd, x, J, xdot, fm, integral, x_d)
-        rec.t.append(t)
-        rec.q.append(q)
-        rec.qd.append(qd)
-        rec.x.append(x)
-        rec.J.append(J)
-        rec.xdot.append(xdot)
-        rec.f.append(f)
-        rec.fm.append(fm)
-        rec.tau.append(tau)
-        rec.integral.append(integral)
-        rec.xd.append(x_d)
+        rec.add(t, q, qd, x, J, xdot, f, fm, tau, integral, x_d)
         if i == steps:
             break
         # Digital integral of the force error (rectangle rule, held with the sample).
@@ -983,35 +1010,18 @@ def _run_continuous(
     r2, v2max = tol.DIVERGENCE_DISTANCE**2, tol.DIVERGENCE_SPEED**2
 
     def deriv(q: Array, qd: Array, integral: Array, x_d: Array) -> tuple[Array, Array]:
-        x, J = kin(q)
-        delta = float(n @ x) - c0
-        f = (k * delta) * n if delta > 0.0 else zero
-        tau = law(q, qd, x, J, J @ qd, f, integral, x_d)
+        x, J, xdot, _, f = _sense(kin, q, qd, n, c0, k, zero)
+        tau = law(q, qd, x, J, xdot, f, integral, x_d)
         return aba(q, qd, tau - J.T @ f), f_d - f
 
     for i in range(steps + 1):
         t = i * h
         x_d = setup.setpoint(t)
-        x, J = kin(q)
-        xdot = J @ qd
-        delta = float(n @ x) - c0
-        f = (k * delta) * n if delta > 0.0 else zero
-        ex = x - x_inf
-        if not (ex @ ex < r2 and xdot @ xdot < v2max):  # also catches NaN
-            rec.diverged, rec.t_diverged = _divergence(x, xdot, x_inf), t
+        x, J, xdot, _, f = _sense(kin, q, qd, n, c0, k, zero)
+        if rec.diverges(t, x, xdot, x_inf, r2, v2max):
             break
         tau = law(q, qd, x, J, xdot, f, integral, x_d)
-        rec.t.append(t)
-        rec.q.append(q)
-        rec.qd.append(qd)
-        rec.x.append(x)
-        rec.J.append(J)
-        rec.xdot.append(xdot)
-        rec.f.append(f)
-        rec.fm.append(f)
-        rec.tau.append(tau)
-        rec.integral.append(integral)
-        rec.xd.append(x_d)
+        rec.add(t, q, qd, x, J, xdot, f, f, tau, integral, x_d)
         if i == steps:
             break
         a1, i1 = aba(q, qd, tau - J.T @ f), f_d - f
@@ -1065,11 +1075,7 @@ def _run_compiled(
                   f_d=f_d, x_inf=x_inf, integrator=integrator, r2=tol.DIVERGENCE_DISTANCE**2,
                   v2max=tol.DIVERGENCE_SPEED**2)
     if T > 0:
-        steps = int(round(duration / T))
-        i_switch = int(math.ceil(setup.t_switch / T - 1e-9)) if setup.t_switch > 0 else 0
-        noise = None
-        if sensor.noise_std > 0:
-            noise = np.random.default_rng(sensor.seed).normal(0.0, sensor.noise_std, size=(steps + 1, 3))
+        steps, i_switch, noise = _samples(setup, sensor, T, duration)
         tf = sensor.filter_time_constant
         fr = _fastsim.run_digital(
             model, i_switch=i_switch, T=T, substeps=substeps, steps=steps, noise=noise,
