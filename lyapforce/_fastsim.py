@@ -59,12 +59,16 @@ try:  # numba is a core dependency; this only keeps the module importable withou
     import numba
 
     _njit = numba.njit(cache=True, nogil=True, error_model="numpy")
+    # Small helpers the loops share, inlined into them (as calls they cost the loops 1-3 %).
+    _njit_inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
     HAVE_NUMBA = True
 except ImportError:  # pragma: no cover - numba is a core dependency
     HAVE_NUMBA = False
 
     def _njit(fn):  # type: ignore[no-redef]
         return fn
+
+    _njit_inline = _njit
 
 
 Array = np.ndarray
@@ -579,6 +583,21 @@ def _law(law: int, gains: Array, f_d: Array, inv_md: float, x: Array, J: Array, 
     return _mv(M, qdd) + b + _mtv(J, fm)
 
 
+@_njit_inline
+def _contact(nrm: Array, x: Array, c0: float, k: float) -> tuple[float, Array]:
+    """Penetration ``δ = nᵀx − nᵀx₀`` and the plane's force ``f = k δ n`` of (6)/(8) (zero off
+    the plane), as ``simulate._sense`` measures them."""
+    delta = _dot(nrm, x) - c0
+    return delta, (k * delta) * nrm if delta > 0.0 else np.zeros(3)
+
+
+@_njit_inline
+def _inside(x: Array, xdot: Array, x_inf: Array, r2: float, v2max: float) -> bool:
+    """The divergence test of ``simulate._Record.diverges`` passes (False for NaN too)."""
+    ex = x - x_inf
+    return _dot(ex, ex) < r2 and _dot(xdot, xdot) < v2max
+
+
 @_njit
 def _accel(mdl, q: Array, qd: Array, tau: Array, nrm: Array, c0: float, k: float, ws) -> Array:  # noqa: ANN001
     """Joint accelerations of the plant with the plane's force, eq. (1)."""
@@ -646,10 +665,8 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
             x_d = xd1
         x, J, jdqd, M, b, g = _dyn(mdl, q, qd, ws)
         xdot = _mv(J, qd)
-        delta = _dot(nrm, x) - c0
-        f = (k * delta) * nrm if delta > 0.0 else np.zeros(3)
-        ex = x - x_inf
-        if not (_dot(ex, ex) < r2 and _dot(xdot, xdot) < v2max):  # also catches NaN
+        delta, f = _contact(nrm, x, c0, k)
+        if not _inside(x, xdot, x_inf, r2, v2max):
             diverged, x_div, xdot_div = True, x.copy(), xdot
             break
         fm = f + noise[i] if has_noise else f
@@ -685,8 +702,7 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
 @_njit
 def _cont_deriv(mdl, q, qd, integral, x_d, nrm, c0, k, f_d, law, gains, inv_md, ws):  # noqa: ANN001, ANN202
     x, J, jdqd, M, b, g = _dyn(mdl, q, qd, ws)
-    delta = _dot(nrm, x) - c0
-    f = (k * delta) * nrm if delta > 0.0 else np.zeros(3)
+    _, f = _contact(nrm, x, c0, k)
     tau = _law(law, gains, f_d, inv_md, x, J, _mv(J, qd), f, integral, x_d, jdqd, M, b, g)
     return _solve(M, tau - _mtv(J, f) - b), f_d - f
 
@@ -709,10 +725,8 @@ def _continuous(mdl, q0, qd0, integral0, xd0, xd1, t_switch, nrm, c0, k, f_d, x_
         x_d = xd1 if t >= t_switch - 1e-12 else xd0
         x, J, jdqd, M, b, g = _dyn(mdl, q, qd, ws)
         xdot = _mv(J, qd)
-        delta = _dot(nrm, x) - c0
-        f = (k * delta) * nrm if delta > 0.0 else np.zeros(3)
-        ex = x - x_inf
-        if not (_dot(ex, ex) < r2 and _dot(xdot, xdot) < v2max):  # also catches NaN
+        _, f = _contact(nrm, x, c0, k)
+        if not _inside(x, xdot, x_inf, r2, v2max):
             diverged, x_div, xdot_div = True, x.copy(), xdot
             break
         tau = _law(law, gains, f_d, inv_md, x, J, xdot, f, integral, x_d, jdqd, M, b, g)
