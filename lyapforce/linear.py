@@ -81,6 +81,7 @@ __all__ = [
     "paper_certified",
     "inertia_samples",
     "linearized_verdict",
+    "region_grid",
     "region_comparison",
 ]
 
@@ -469,6 +470,63 @@ def _bool_grid(a: np.ndarray) -> tuple[tuple[bool, ...], ...]:
     return tuple(tuple(bool(v) for v in row) for row in a)
 
 
+def region_grid(
+    bounds: PlantBounds,
+    stiffness: StiffnessLike,
+    kf: float,
+    ki: float,
+    kp_values: Sequence[float] | np.ndarray,
+    kd_values: Sequence[float] | np.ndarray,
+    *,
+    phi: float | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A validated (k_P, k_D) grid with its exact and its (41)–(43) verdicts.
+
+    The common ground of :func:`region_comparison` and
+    :func:`lyapforce.polytopic.polytopic_region`.
+
+    Parameters
+    ----------
+    bounds : PlantBounds
+        λ_M and Φ, kg.
+    stiffness : Environment, (float, float) or float
+        Stiffness range, N/m (its largest k decides exact stability).
+    kf, ki : float
+        The fixed gains.
+    kp_values, kd_values : sequence of float
+        Grid axes, N/m and N s/m (non-empty, positive, finite).
+    phi : float, optional
+        Φ of (28) for the certificate, kg; default ``bounds.phi``.
+
+    Returns
+    -------
+    kp, kd : (n_p,), (n_d,) ndarray
+        The axes.
+    stable, certified, certified_linear : (n_d, n_p) ndarray of bool
+        Rows k_D, columns k_P: :func:`isotropic_stable`, and :func:`paper_certified` with Φ and
+        with ``Φ = 0``.
+
+    Raises
+    ------
+    SpecError
+        For an empty, non-positive or non-finite axis (named ``kp_values`` / ``kd_values``).
+    """
+    kp = np.asarray(kp_values, dtype=float).reshape(-1)
+    kd = np.asarray(kd_values, dtype=float).reshape(-1)
+    if kp.size == 0 or np.any(kp <= 0) or not np.all(np.isfinite(kp)):
+        raise SpecError("kp_values", "give a non-empty grid of positive k_P values, N/m.")
+    if kd.size == 0 or np.any(kd <= 0) or not np.all(np.isfinite(kd)):
+        raise SpecError("kd_values", "give a non-empty grid of positive k_D values, N s/m.")
+    _, k_max = stiffness_range(stiffness)
+    lam_max = float(bounds.lambda_max)
+    ph = float(bounds.phi if phi is None else phi)
+    KP, KD = np.meshgrid(kp, kd)
+    stable = isotropic_stable(KP, KD, kf, ki, lam_max, k_max)
+    cert = paper_certified(KP, KD, kf, ki, lam_max, ph)
+    cert_lin = paper_certified(KP, KD, kf, ki, lam_max, 0.0)
+    return kp, kd, stable, cert, cert_lin
+
+
 def region_comparison(
     bounds: PlantBounds,
     stiffness: StiffnessLike,
@@ -498,19 +556,11 @@ def region_comparison(
     -------
     RegionComparison
     """
-    kp = np.asarray(kp_values, dtype=float).reshape(-1)
-    kd = np.asarray(kd_values, dtype=float).reshape(-1)
-    if kp.size == 0 or np.any(kp <= 0) or not np.all(np.isfinite(kp)):
-        raise SpecError("kp_values", "give a non-empty grid of positive k_P values, N/m.")
-    if kd.size == 0 or np.any(kd <= 0) or not np.all(np.isfinite(kd)):
-        raise SpecError("kd_values", "give a non-empty grid of positive k_D values, N s/m.")
+    kp, kd, stable, cert, cert_lin = region_grid(bounds, stiffness, kf, ki, kp_values, kd_values,
+                                                 phi=phi)
     _, k_max = stiffness_range(stiffness)
     lam_max = float(bounds.lambda_max)
     ph = float(bounds.phi if phi is None else phi)
-    KP, KD = np.meshgrid(kp, kd)
-    stable = isotropic_stable(KP, KD, kf, ki, lam_max, k_max)
-    cert = paper_certified(KP, KD, kf, ki, lam_max, ph)
-    cert_lin = paper_certified(KP, KD, kf, ki, lam_max, 0.0)
     n_stable = int(stable.sum())
 
     def share(c: np.ndarray) -> float:

@@ -74,10 +74,9 @@ from .closedloop import (
     plane_frame,
     stiffness_range,
     unit_normal,
-    window_nonempty,
 )
 from .errors import CertificateError, SolverInaccurateWarning, SpecError
-from .linear import isotropic_stable
+from .linear import region_grid
 from .spec import Gains, PlantBounds
 from .tolerances import (
     POLYTOPIC_COND_MAX,
@@ -842,23 +841,13 @@ def polytopic_region(
     """
     from ._progress import progress_bar
 
-    kp = np.asarray(kp_values, dtype=float).reshape(-1)
-    kd = np.asarray(kd_values, dtype=float).reshape(-1)
-    if kp.size == 0 or np.any(kp <= 0):
-        raise SpecError("kp_values", "give a non-empty grid of positive k_P values, N/m.")
-    if kd.size == 0 or np.any(kd <= 0):
-        raise SpecError("kd_values", "give a non-empty grid of positive k_D values, N s/m.")
+    kp, kd, stable, pap, pap0 = region_grid(bounds, stiffness, kf, ki, kp_values, kd_values)
     prob = PolytopicProblem(
         bounds, stiffness, vertices=vertices, lyapunov=lyapunov, normal=normal, solver=solver
     )
-    _, k_max = prob.k_range
-    KP, KD = np.meshgrid(kp, kd)
-    stable = isotropic_stable(KP, KD, kf, ki, bounds.lambda_max, k_max)
-    pap = window_nonempty(KP, KD, kf, ki, bounds.lambda_max, bounds.phi)
-    pap0 = window_nonempty(KP, KD, kf, ki, bounds.lambda_max, 0.0)
     sdp = np.zeros_like(stable)
     total = 0.0
-    with progress_bar(int(KP.size), "polytopic SDP grid", show=show_progress) as bar:
+    with progress_bar(int(stable.size), "polytopic SDP grid", show=show_progress) as bar:
         for i in range(kd.size):
             for j in range(kp.size):
                 if stable[i, j]:  # an unstable vertex cannot have a Lyapunov function
@@ -869,7 +858,7 @@ def polytopic_region(
     only = sdp & ~pap0
     grid = lambda a: tuple(tuple(bool(v) for v in row) for row in a)  # noqa: E731
     counts = {
-        "points": int(KP.size),
+        "points": int(stable.size),
         "stable": int(stable.sum()),
         "sdp_certified": int(sdp.sum()),
         "paper_certified": int(pap.sum()),
@@ -891,7 +880,7 @@ def polytopic_region(
         paper_certified=grid(pap),
         paper_certified_linear=grid(pap0),
         sdp_only=tuple(
-            (float(KP[i, j]), float(KD[i, j])) for i, j in zip(*np.nonzero(only), strict=True)
+            (float(kp[j]), float(kd[i])) for i, j in zip(*np.nonzero(only), strict=True)
         ),
         counts=counts,
         solve_time_s=total,

@@ -165,3 +165,16 @@ def test_bad_modes_raise_spec_error(kwargs, match):
 def test_negative_alpha_is_refused():
     with pytest.raises(SpecError, match="decay rate"):
         P.polytopic_certificate(Gains(1000, 100, 1, 5), BOUNDS, K, alpha=-1.0)
+
+
+@pytest.mark.parametrize(
+    "kp, kd, field",
+    [([np.inf, 100.0], [10.0], "kp_values"), ([100.0], [np.nan], "kd_values"),
+     ([], [10.0], "kp_values"), ([100.0], [-1.0], "kd_values")],
+    ids=["kp-inf", "kd-nan", "kp-empty", "kd-negative"],
+)
+def test_region_grid_axes_are_checked_as_for_region_comparison(kp, kd, field):
+    """Both region maps refuse the same axes (one check, linear.region_grid), before any SDP."""
+    for region in (P.polytopic_region, L.region_comparison):
+        with pytest.raises(SpecError, match=field):
+            region(BOUNDS, K, 0.0, 20.0, kp, kd)
