@@ -53,6 +53,7 @@ from typing import Any
 
 import numpy as np
 
+from ._scan import first_loss
 from .errors import SpecError
 from .linear import inertia_range
 from .sampled import discretize, plant_matrices, sensor_chain, sensor_closed_loop
@@ -243,29 +244,18 @@ def k_max_sampled(
                                      None, bt)
     lo_k, hi_k = float(k_range[0]), float(k_range[1])
     limit = 1.0 - SAMPLED_SPECTRAL_RTOL
-    r, where = _worst_radius(gains, betas, lo_k, T, sensor)
-    if not r < limit:
-        return SampledStiffnessLimit(0.0, EnvelopeStatus.UNSTABLE, T, (0.0, lo_k), where, r, bt)
-    good, bad, bad_r, bad_b = lo_k, None, None, None
-    k = lo_k
-    while k < hi_k:
-        k = min(2.0 * k, hi_k)
+
+    def stable(k: float) -> tuple[bool, tuple[float, float]]:
         r, where = _worst_radius(gains, betas, k, T, sensor)
-        if r < limit:
-            good = k
-        else:
-            bad, bad_r, bad_b = k, r, where
-            break
+        return r < limit, (r, where)
+
+    good, _, bad, bad_info = first_loss(stable, lo_k, hi_k, rtol)
     if bad is None:
         return SampledStiffnessLimit(None, EnvelopeStatus.STABLE_OVER_RANGE, T, (good, good), None,
                                      None, bt)
-    while bad - good > rtol * good:
-        mid = 0.5 * (good + bad)
-        r, where = _worst_radius(gains, betas, mid, T, sensor)
-        if r < limit:
-            good = mid
-        else:
-            bad, bad_r, bad_b = mid, r, where
+    bad_r, bad_b = bad_info
+    if good is None:
+        return SampledStiffnessLimit(0.0, EnvelopeStatus.UNSTABLE, T, (0.0, lo_k), bad_b, bad_r, bt)
     return SampledStiffnessLimit(good, EnvelopeStatus.BOUNDED, T, (good, bad), bad_b, bad_r, bt)
 
 
