@@ -509,7 +509,8 @@ def region_grid(
     Raises
     ------
     SpecError
-        For an empty, non-positive or non-finite axis (named ``kp_values`` / ``kd_values``).
+        For an empty, non-positive or non-finite axis (named ``kp_values`` / ``kd_values``),
+        checked first, or an invalid stiffness range.
     """
     kp = np.asarray(kp_values, dtype=float).reshape(-1)
     kd = np.asarray(kd_values, dtype=float).reshape(-1)
