@@ -25,6 +25,10 @@ Stages of :func:`run_job`:
    (:mod:`lyapforce.linear`); the polytopic Lyapunov SDP and its decay rate
    (:mod:`lyapforce.polytopic`); the guaranteed region of attraction
    (:mod:`lyapforce.attraction`); the largest sample period (:mod:`lyapforce.sampled`).
+8. **envelope** — which surfaces the gains can touch and how fast they can approach them
+   (:func:`lyapforce.envelope.envelope`): the largest stiffness of the linearised continuous
+   and digital loops and the largest bounce-free approach speed, confirmed by nonlinear
+   point-mass simulations either side of it (not in quick mode).
 
 A :class:`JobResult` holds the library's own result objects — the workflow's
 :class:`~lyapforce.workflow.Design` (bounds, gains, :class:`~lyapforce.conditions.CheckResult`
@@ -66,6 +70,15 @@ from .conditions import (
     certified_region_grid,
     linearized_decay_rate,
 )
+from .envelope import (
+    CONTINUOUS_APPROACH_PERIOD,
+    ApproachCheck,
+    ApproachLimit,
+    Envelope,
+    EnvelopeStatus,
+    SampledStiffnessLimit,
+)
+from .envelope import envelope as envelope_of
 from .errors import LyapforceError, SpecError
 from .linear import LinearizedVerdict, RegionComparison, linearized_verdict, region_comparison
 from .plots import Trace, trace_of
@@ -75,6 +88,7 @@ from .sampled import SamplePeriodLimit, max_sample_period
 from .simulate import SimulationMetrics, SimulationSummary, simulate, simulation_problem
 from .spec import Gains, PlantBounds, Problem, Workspace, to_dict
 from .status import (
+    ENVELOPE_ISOTROPIC,
     LINEAR_EXACT_ISOTROPIC,
     LINEAR_SEARCH_ANY_SPD,
     POLYTOPIC_ALIGNED,
@@ -112,6 +126,7 @@ __all__ = [
     "job_document_schema",
     "write_document_schema",
     "SCHEMA_PATH",
+    "envelope_scope_text",
 ]
 
 #: Distributions whose versions a report lists (import name in brackets where it differs).
@@ -307,6 +322,9 @@ class JobResult:
         Stage 6.
     beyond : Beyond, optional
         Stage 7: beyond the paper (issue 7).
+    envelope : Envelope, optional
+        Stage 8: the envelope of the gains (:class:`lyapforce.envelope.Envelope`); None when it
+        could not be computed (``notes`` says why).
     timings : tuple of (str, float)
         Wall time of each stage, s.
     notes : tuple of str
@@ -330,6 +348,7 @@ class JobResult:
     campaign: CampaignResult | None = None
     region: RegionGrid | None = None
     beyond: Beyond | None = None
+    envelope: Envelope | None = None
     timings: tuple[tuple[str, float], ...] = ()
     notes: tuple[str, ...] = field(default=())
     settings: JobSettings | None = None
@@ -354,6 +373,13 @@ class JobResult:
         """What the verdict covers: the paper's theorem for the nonlinear loop under the bounds."""
         return theorem_scope(BoundsKind(self.design.bounds.kind))
 
+    @property
+    def envelope_scope(self) -> Scope:
+        """What the envelope covers (:data:`lyapforce.status.ENVELOPE_ISOTROPIC`, its time model the controller's)."""
+        if self.problem.simulation.sample_period > 0:
+            return ENVELOPE_ISOTROPIC
+        return dataclasses.replace(ENVELOPE_ISOTROPIC, time=TimeModel.CONTINUOUS)
+
 
 # --------------------------------------------------------------------------- settings
 @dataclass(frozen=True)
@@ -374,6 +400,8 @@ class JobSettings:
         Samples kept of each trace for plotting.
     decay_rtol : float
         Relative width of the bisection bracket of the polytopic SDP's decay rate.
+    envelope_confirm : bool
+        Confirm the envelope's approach-speed limit by nonlinear simulations either side of it.
     """
 
     duration: float | None
@@ -382,11 +410,13 @@ class JobSettings:
     region_points: int
     trace_points: int
     decay_rtol: float = 1e-3
+    envelope_confirm: bool = True
 
 
 #: Quick mode: short simulations, a tiny campaign, a coarse region (tests, previews).
 QUICK = JobSettings(
-    duration=1.0, campaign_runs=4, campaign_workers=0, region_points=41, trace_points=400, decay_rtol=1e-2
+    duration=1.0, campaign_runs=4, campaign_workers=0, region_points=41, trace_points=400, decay_rtol=1e-2,
+    envelope_confirm=False,
 )
 #: The full job (default).
 FULL = JobSettings(duration=None, campaign_runs=24, campaign_workers=2, region_points=121, trace_points=1000)
@@ -679,6 +709,79 @@ def _beyond_stage(
     )
 
 
+def _envelope_stage(problem: Problem, made: Design, settings: JobSettings, notes: list[str]) -> Envelope | None:
+    """Stage 8: the envelope of the gains (:func:`lyapforce.envelope.envelope`).
+
+    The approach is followed for the job's simulated time after each impact
+    (``settings.duration``, else the problem's ``simulation.duration``); the nonlinear
+    confirmation runs unless ``settings.envelope_confirm`` is off (quick mode). An envelope that
+    cannot be computed is None, and a note says why.
+    """
+    sim = problem.simulation
+    if settings.duration is not None and settings.duration < sim.duration:
+        problem = dataclasses.replace(problem, simulation=dataclasses.replace(sim, duration=settings.duration))
+    try:
+        env = envelope_of(problem, design=made, confirm=settings.envelope_confirm, figure=True)
+    except LyapforceError as exc:
+        notes.append(f"envelope: not computed: {exc}")
+        return None
+    if not settings.envelope_confirm:
+        notes.append(ENVELOPE_QUICK_NOTE.format(settle=problem.simulation.duration))
+    return env
+
+
+CONTINUOUS_PERIOD_MS = CONTINUOUS_APPROACH_PERIOD * 1e3
+
+#: Said when the envelope's approach limit was not confirmed by simulation (quick mode).
+ENVELOPE_QUICK_NOTE = (
+    "Quick mode: the envelope's approach-speed limit is followed for {settle:g} s after each impact "
+    "and is not confirmed by nonlinear simulation; run the report without --quick for the "
+    "confirmation."
+)
+
+
+def envelope_scope_text(env: Envelope, scope: Scope = ENVELOPE_ISOTROPIC) -> str:
+    """What the envelope covers, in one sentence: linearised, frozen, isotropic B, and its confirmation.
+
+    Parameters
+    ----------
+    env : Envelope
+        The envelope (its nonlinear checks say whether the approach limit was confirmed).
+    scope : Scope
+        Its structured scope (:attr:`JobResult.envelope_scope`).
+
+    Returns
+    -------
+    str
+    """
+    timing = (scope.time.meaning if env.sample_period > 0 else
+              f"{scope.time.meaning} (the approach analysed with a {CONTINUOUS_PERIOD_MS:g} ms digital "
+              "loop standing in for it)")
+    if env.checks:
+        agree = all(c.agrees for c in env.checks)
+        speeds = " and ".join(f"{c.speed:.3g} m/s" for c in env.checks)
+        confirmed = (
+            f"the approach-speed limit confirmed by nonlinear simulation of a point mass of "
+            f"β = {env.approach.worst_beta:.3g} kg on k = {env.approach.worst_stiffness:.3g} N/m just "
+            f"below and just above it ({speeds}): "
+            + ("both agree" if agree else "a simulation DISAGREES with the linearised limit")
+        )
+    else:
+        if env.sample_period <= 0:
+            why = "continuous-time controller"
+        elif env.approach.status is not EnvelopeStatus.BOUNDED:
+            why = f"no finite limit to confirm: {env.approach.status}"
+        else:
+            why = "not run in quick mode"
+        confirmed = f"the approach-speed limit not confirmed by nonlinear simulation ({why})"
+    return (
+        f"{scope.loop.meaning}; {scope.inertia.meaning}; {scope.parameters.meaning}; {timing}; "
+        "the stiffness limits scan k beyond [k_min, k_max], the approach speed is the worst case "
+        f"over k in [k_min, k_max] and β in [λ_m, λ_M]; {scope.evidence.meaning}; {confirmed}. "
+        "Not a certificate for the arm's inertia set."
+    )
+
+
 #: Said in a report when the full-compensation run does not converge.
 QUICK_MODE_NOTE = (
     "Quick mode (a preview): the simulations and the campaign runs are too short to settle, so "
@@ -694,7 +797,8 @@ FULL_COMPENSATION_NOTE = (
     "where the contact force, not cancelled, adds k. With small k_F the first can fail where the second holds."
 )
 
-STAGES = ("bounds", "derivation", "design", "certificate", "simulations", "campaign", "region", "beyond")
+STAGES = ("bounds", "derivation", "design", "certificate", "simulations", "campaign", "region", "beyond",
+          "envelope")
 
 
 def run_job(
@@ -782,6 +886,8 @@ def run_job(
             timings, "beyond", lambda: _beyond_stage(problem, pb, made.gains, region, settings, pbounds.kind)
         )
         bar.advance()
+        envelope = _timed(timings, "envelope", lambda: _envelope_stage(problem, made, settings, notes))
+        bar.advance()
     return JobResult(
         problem=problem,
         source=source,
@@ -798,6 +904,7 @@ def run_job(
         campaign=campaign,
         region=region,
         beyond=beyond,
+        envelope=envelope,
         timings=tuple(timings),
         notes=tuple(notes),
         settings=settings,
@@ -830,7 +937,10 @@ def job_document(job: JobResult) -> dict[str, Any]:
     ``simulations`` (per run: scenario, controller, converged, lost_contact, the simulation's
     ``metrics`` including ``peak_force`` in N, ``scope``), ``campaign`` (the campaign's summary,
     ``peak_force``, ``scope``; null when none ran), ``linearised`` (each beyond-the-paper
-    result with its ``scope``), ``region_of_attraction`` (with its scope), ``versions``, ``notes``.
+    result with its ``scope``), ``region_of_attraction`` (with its scope), ``envelope`` (the
+    three numbers ``k_max_continuous``, ``k_max_sampled`` in N/m and ``approach_speed_max`` in
+    m/s, the summary line, the details and the nonlinear checks, with its ``scope``; null when
+    it could not be computed), ``versions``, ``notes``.
 
     Parameters
     ----------
@@ -897,6 +1007,21 @@ def job_document(job: JobResult) -> dict[str, Any]:
             },
             "scope": _scope_doc(b.attraction_scope),
         }
+    envelope = None
+    if job.envelope is not None:
+        e = job.envelope
+        envelope = {
+            "k_max_continuous": e.k_max_continuous,
+            "k_max_sampled": e.k_max_sampled.k_max,
+            "approach_speed_max": e.approach.speed_max,
+            "summary": e.summary(),
+            "sample_period": e.sample_period,
+            "k_max_sampled_detail": to_dict(e.k_max_sampled),
+            "approach": to_dict(e.approach),
+            "checks": [to_dict(c) for c in e.checks],
+            "notes": list(e.notes),
+            "scope": {**_scope_doc(job.envelope_scope), "text": envelope_scope_text(e, job.envelope_scope)},
+        }
     doc = {
         "schema_version": DOCUMENT_VERSION,
         "problem": to_dict(job.problem),
@@ -922,6 +1047,7 @@ def job_document(job: JobResult) -> dict[str, Any]:
         "campaign": campaign,
         "linearised": linearised,
         "region_of_attraction": roa,
+        "envelope": envelope,
         "versions": dict(job.versions),
         "notes": list(job.notes),
     }
@@ -1019,6 +1145,14 @@ def job_document_schema() -> dict[str, Any]:
                   "guaranteed_error_tangential": num, "guaranteed_speed": num})
     roa = obj({"e_max": num, "e_max_assumed": {"type": "boolean"},
                "region": {"anyOf": [region, {"type": "null"}]}, "scope": scope})
+    envelope = obj({
+        "k_max_continuous": num, "k_max_sampled": num, "approach_speed_max": num,
+        "summary": {"type": "string"}, "sample_period": num,
+        "k_max_sampled_detail": _dataclass_schema(SampledStiffnessLimit),
+        "approach": _dataclass_schema(ApproachLimit),
+        "checks": {"type": "array", "items": _dataclass_schema(ApproachCheck)},
+        "notes": {"type": "array", "items": {"type": "string"}}, "scope": scope,
+    })
     schema = obj({
         "schema_version": {"const": DOCUMENT_VERSION},
         "problem": {"type": "object"},
@@ -1042,6 +1176,7 @@ def job_document_schema() -> dict[str, Any]:
         "campaign": {"anyOf": [campaign, {"type": "null"}]},
         "linearised": {"anyOf": [linearised, {"type": "null"}]},
         "region_of_attraction": {"anyOf": [roa, {"type": "null"}]},
+        "envelope": {"anyOf": [envelope, {"type": "null"}]},
         "versions": {"type": "object", "additionalProperties": {"type": "string"}},
         "notes": {"type": "array", "items": {"type": "string"}},
     })

@@ -31,6 +31,7 @@ __all__ = [
     "POLYTOPIC_ALIGNED",
     "SAMPLED_DATA_ISOTROPIC",
     "SIMULATED",
+    "ENVELOPE_ISOTROPIC",
 ]
 
 
@@ -385,4 +386,11 @@ SAMPLED_DATA_ISOTROPIC = Scope(
 SIMULATED = Scope(
     Loop.NONLINEAR, InertiaSet.ROBOT, Parameters.VARYING, TimeModel.CONTINUOUS, Evidence.SIMULATED,
     contact="as simulated",
+)
+#: The envelope (:func:`lyapforce.envelope.envelope`): stiffness limits and the approach-speed limit
+#: of the linearised normal loop over frozen B = βI, by scan and bisection (its approach limit is
+#: then confirmed by nonlinear point-mass simulations either side of it).
+ENVELOPE_ISOTROPIC = Scope(
+    Loop.LINEARISED, InertiaSet.ISOTROPIC, Parameters.FROZEN, TimeModel.SAMPLED, Evidence.SEARCH,
+    contact="made at the impact, and a loss of contact after it fails the approach",
 )

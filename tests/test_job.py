@@ -271,7 +271,8 @@ def test_versions_and_command(job: JobResult):
     assert job.command.startswith("lyapforce report examples/point_mass.toml")
     assert dict(collect_versions(("no-such-package-xyz",)))["no-such-package-xyz"] == "not installed"
     assert [s for s, _ in job.timings] == [
-        "bounds", "derivation", "design", "certificate", "simulations", "campaign", "region", "beyond"
+        "bounds", "derivation", "design", "certificate", "simulations", "campaign", "region", "beyond",
+        "envelope",
     ]
 
 
@@ -368,3 +369,53 @@ def test_simulation_scope_names_the_digital_controller(job: JobResult):
         assert run.summary.sample_period == T
         assert run.scope.evidence is Evidence.SIMULATED and not run.scope.covers_robot
         assert run.scope.time is (TimeModel.SAMPLED if T > 0 else TimeModel.CONTINUOUS)
+
+
+def test_envelope_stage_holds_the_envelope_of_the_job_s_gains(job: JobResult):
+    """Stage 8: the envelope of the designed gains; k_max_continuous is the Routh bound typed
+    here from β s³ + k_D s² + (k_P + (1 + k_F) k) s + k_I k at β = λ_M; quick mode skips the
+    nonlinear confirmation and says so; report.json carries the three numbers, valid against
+    the shipped schema."""
+    import jsonschema
+
+    from lyapforce.job import ENVELOPE_QUICK_NOTE, SCHEMA_PATH, job_document
+
+    env = job.envelope
+    assert env is not None and env.gains == job.design.gains
+    g, lam_max = job.design.gains, job.bounds.plant.lambda_max
+    excess = lam_max * g.ki - (1.0 + g.kf) * g.kd
+    if excess > 0:
+        k_c = g.kd * g.kp / excess
+        assert env.k_max_continuous == pytest.approx(k_c, rel=REL_TOL)
+        assert _hurwitz(g.kp, g.kd, g.kf, g.ki, lam_max, 0.99 * k_c)
+        assert not _hurwitz(g.kp, g.kd, g.kf, g.ki, lam_max, 1.01 * k_c)
+    else:
+        assert env.k_max_continuous is None
+    assert env.checks == ()  # quick mode: no nonlinear confirmation
+    assert ENVELOPE_QUICK_NOTE.format(settle=QUICK.duration) in job.notes
+    doc = json.loads(json.dumps(job_document(job), allow_nan=False))
+    jsonschema.validate(doc, json.loads(SCHEMA_PATH.read_text(encoding="utf-8")),
+                        cls=jsonschema.Draft202012Validator)
+    e = doc["envelope"]
+    assert (e["k_max_continuous"], e["k_max_sampled"], e["approach_speed_max"]) == (
+        env.k_max_continuous, env.k_max_sampled.k_max, env.approach.speed_max)
+    assert e["summary"] == env.summary()
+    assert e["scope"]["loop"] == "linearised" and e["scope"]["inertia"] == "isotropic"
+    assert e["scope"]["parameters"] == "frozen" and e["scope"]["covers_robot"] is False
+    assert "not confirmed by nonlinear simulation (not run in quick mode)" in e["scope"]["text"]
+
+
+def test_envelope_that_cannot_be_computed_is_none_with_a_note(job: JobResult, monkeypatch):
+    import lyapforce.job as jobmod
+    from lyapforce.errors import SpecError
+
+    def fail(*args, **kwargs):
+        raise SpecError("simulation.start_offset", "the envelope's approach starts off the surface.")
+
+    monkeypatch.setattr(jobmod, "envelope_of", fail)
+    notes: list[str] = []
+    assert jobmod._envelope_stage(job.problem, job.design, QUICK, notes) is None
+    assert len(notes) == 1 and notes[0].startswith("envelope: not computed:")
+    assert "simulation.start_offset" in notes[0]
+    bare = jobmod.dataclasses.replace(job, envelope=None)
+    assert jobmod.job_document(bare)["envelope"] is None
