@@ -621,3 +621,103 @@ def test_certificate_and_simulation_sections_state_their_scope(html: str, job: J
     assert f"Scope: {job.scope.describe()}" in cert
     sims = text[text.index("7. Simulations"):text.index("8. Certified region")]
     assert "Scope: observed in simulation of particular runs, not a proof" in sims
+
+
+# --------------------------------------------------------------------------- the envelope
+@pytest.fixture(scope="module")
+def envelope_job() -> tuple[JobResult, list[dict[str, str]]]:
+    """The synthetic job holding a real envelope: the point-mass example's tuned gains, a 100 Hz
+    force filter, each approach followed 0.5 s after its impact, confirmed either side."""
+    from lyapforce.envelope import envelope
+    from lyapforce.report.figures import report_figures
+    from lyapforce.spec import SensorSpec
+    from lyapforce.workflow import design
+
+    base = load_problem(POINT_MASS)
+    problem = dataclasses.replace(
+        base, sensor=SensorSpec(cutoff_hz=100.0),
+        simulation=dataclasses.replace(base.simulation, duration=0.5),
+    )
+    made = design(problem, show_progress=False)
+    env = envelope(problem, design=made, confirm=True, figure=True)
+    assert env.checks and env.approach.speed_max is not None  # a limit, confirmed either side
+    job = dataclasses.replace(synthetic_job(), envelope=env)
+    return job, report_figures(job)
+
+
+def _envelope_numbers(env) -> tuple[str, str, str]:
+    """The three numbers as the report prints them (None: the loop is stable at every k)."""
+    kc = env.k_max_continuous
+    return (
+        "none: stable at every k > 0" if kc is None else fmt(kc),
+        fmt(env.k_max_sampled.k_max),
+        fmt(env.approach.speed_max),
+    )
+
+
+def test_html_envelope_section_has_the_numbers_scope_summary_and_figure(envelope_job):
+    job, figures = envelope_job
+    env = job.envelope
+    html = render_html(job, figures=figures)
+    p = _parse(html)
+    for tid in ("envelope", "envelope-summary", "envelope-numbers", "envelope-checks", "fig-envelope"):
+        assert tid in p.ids, f"{tid} missing"
+    text = _flat_html_text(html)
+    section = text[text.index("10. Envelope"):text.index("11. Versions and reproduction")]
+    line = env.summary()
+    assert line.startswith("stable on surfaces up to ") and " at T = 1 ms with a 100 Hz filter; " \
+        "bounce-free approach up to " in line
+    assert line in section
+    for printed in _envelope_numbers(env):
+        assert printed in section, f"{printed!r} missing from the envelope section"
+    for label in ("k_max_continuous", "k_max_sampled", "approach_speed_max"):
+        assert label in section
+    # Its scope: linearised, frozen, isotropic B, confirmed by nonlinear point-mass simulation.
+    assert "Scope: the loop (27) linearised at the equilibrium" in section
+    assert "only B = βI, β in [λ_m, λ_M]" in section and "B and k constant in time" in section
+    assert "confirmed by nonlinear simulation of a point mass" in section and "both agree" in section
+    for c in env.checks:
+        assert fmt(c.speed) in section and fmt(c.peak_force) in section
+    # The summary line sits in the summary, in the linearised group.
+    summary = text[text.index("(b) The linearised loop"):text.index("(c) What the simulations showed")]
+    assert "envelope: which surfaces, how fast (linearised loop, isotropic B = βI" in summary
+    assert line in summary
+    # The figure is the envelope's, inline, and one more than without it.
+    import xml.etree.ElementTree as ET
+
+    fig = html[html.index('<figure id="fig-envelope">'):]
+    ET.fromstring(re.search(r"<svg\b.*?</svg>", fig, flags=re.DOTALL).group(0))
+    assert len(re.findall(r"<svg\b", html)) == 4  # contact, unplanned, region, envelope
+    sims = html[html.index('<section id="simulations">'):html.index('<section id="region">')]
+    assert "fig-envelope" not in sims  # not drawn among the simulations
+
+
+def test_pdf_envelope_section_has_the_numbers_scope_summary_and_figure(envelope_job):
+    job, figures = envelope_job
+    env = job.envelope
+    pdf = render_pdf(job, figures=figures)
+    # Lines may break after "/" or a hyphen ("N/ m", "bounce- free" once the break is a space).
+    text = re.sub(r"([/-]) ", r"\1", re.sub(r"\s+", " ", _pdf_text(pdf)))
+    section = text[text.rindex("Envelope Conditions (41)–(43)"):text.rindex("Versions and reproduction")]
+    line = env.summary()
+    assert line in section
+    summary = text[text.index("(b) The linearised loop"):text.index("(c) What the simulations showed")]
+    assert line in summary
+    for printed in _envelope_numbers(env):
+        assert printed in section, f"{printed!r} missing from the PDF's envelope section"
+    assert "confirmed by nonlinear simulation of a point mass" in section and "both agree" in section
+    assert "only B = βI, β in [λ_m, λ_M]" in section
+    assert "Peak normal force (left) and overshoot ratio" in section  # the figure's caption
+    assert re.search(r"Figure \d+: Peak normal force \(left\)", section)  # typeset as a figure
+    # The figure typst embeds is the envelope's SVG, the one the HTML inlines.
+    inputs = typst_inputs(job, figures)
+    assert inputs["fig_envelope"] == next(f["svg"] for f in figures if f["id"] == "envelope")
+    assert "envelope" in [f["id"] for f in json.loads(inputs["data"])["figures"]]
+
+
+def test_report_without_envelope_says_so(job: JobResult):
+    assert job.envelope is None
+    html = _flat_html_text(render_html(job))
+    assert "The envelope was not computed (the notes in section 11 say why)." in html
+    text = re.sub(r"\s+", " ", _pdf_text(render_pdf(job)))
+    assert "The envelope was not computed" in text

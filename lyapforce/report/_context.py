@@ -11,7 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from ..job import Beyond, JobResult, Run
+from ..envelope import SPEED_RANGE, STIFFNESS_RANGE, EnvelopeStatus
+from ..job import Beyond, JobResult, Run, envelope_scope_text
 from ..status import SIMULATED
 from ._format import fmt, fmt_interval, fmt_vec
 from .wording import (
@@ -41,6 +42,7 @@ SECTIONS: tuple[tuple[str, str], ...] = (
     ("simulations", "Simulations"),
     ("region", "Certified region"),
     ("beyond", "Beyond the paper"),
+    ("envelope", "Envelope"),
     ("reproduce", "Versions and reproduction"),
 )
 
@@ -265,6 +267,77 @@ def _beyond(job: JobResult) -> dict[str, Any] | None:
     }
 
 
+def _sensor_text(env: Any) -> str:
+    s = env.sensor
+    filt = "no force filter" if s.cutoff_hz is None else (
+        f"a {fmt(s.cutoff_hz)} Hz low-pass force filter of order {s.filter_order}")
+    if s.delay_samples:
+        filt += f" and a {s.delay_samples}-sample delay"
+    return filt
+
+
+def _envelope(job: JobResult) -> dict[str, Any] | None:
+    """Section "Envelope": the three numbers with their scope, the checks and the notes, formatted."""
+    env = job.envelope
+    if env is None:
+        return None
+    ks, a = env.k_max_sampled, env.approach
+    kc = env.k_max_continuous
+    T = env.sample_period
+    continuous = (fmt(kc) if kc is not None else
+                  "none: stable at every k > 0 (k'_F k_D ≥ λ_M k_I)")
+    sampled = {
+        EnvelopeStatus.BOUNDED: fmt(ks.k_max),
+        EnvelopeStatus.NOT_APPLICABLE: "not applicable: continuous-time controller",
+        EnvelopeStatus.STABLE_OVER_RANGE: f"none up to {fmt(STIFFNESS_RANGE[1])} N/m "
+        "(stable over the whole range scanned)",
+        EnvelopeStatus.UNSTABLE: f"0: unstable already at k = {fmt(STIFFNESS_RANGE[0])} N/m",
+    }.get(ks.status, fmt(ks.k_max))
+    if a.status is EnvelopeStatus.FAILS_SLOWEST:
+        speed = f"none: at {fmt(SPEED_RANGE[0])} m/s already, β = {fmt(a.worst_beta)} kg, k = {fmt(a.worst_stiffness)} N/m {a.failure}"
+    elif a.status is EnvelopeStatus.ABOVE_RANGE:
+        speed = f"{fmt(a.speed_max)} or more (every speed scanned passes)"
+    else:
+        speed = fmt(a.speed_max)
+    mf = "" if a.max_force is None else f" and peak force ≤ design.max_force = {fmt(a.max_force)} N"
+    period = "continuous" if T <= 0 else f"T = {fmt(T * 1e3)} ms"
+    numbers = [
+        {"id": "envelope-k-continuous",
+         "label": "k_max_continuous: largest stiffness for which the linearised continuous loop is "
+         "stable, Routh–Hurwitz in closed form, worst at β = λ_M (N/m)", "value": continuous},
+        {"id": "envelope-k-sampled",
+         "label": f"k_max_sampled: the same for the digital loop at {period} with {_sensor_text(env)} "
+         "(exact zero-order hold; scan and bisection) (N/m)", "value": sampled},
+        {"id": "envelope-speed",
+         "label": f"approach_speed_max: largest set-point approach speed with no loss of contact after "
+         f"the impact{mf}, worst over k in [{fmt(env.stiffness_range[0])}, {fmt(env.stiffness_range[1])}] "
+         f"N/m and β in [{fmt(env.lambda_min)}, {fmt(env.lambda_max)}] kg, {a.integral} integral (m/s)",
+         "value": speed},
+    ]
+    checks = [
+        {"speed": fmt(c.speed), "predicted": "passes" if c.predicted_ok else "fails",
+         "peak": fmt(c.peak_force), "losses": str(c.contact_losses),
+         "outcome": "passes" if c.ok else "fails", "agrees": fmt(c.agrees)}
+        for c in env.checks
+    ]
+    caption = (
+        "Peak normal force (left) and overshoot ratio peak/f_d (right) after the impact, from the "
+        f"exact response of the linearised normal loop at β = λ_M = {fmt(env.lambda_max)} kg "
+        f"({a.integral} integral), against the surface stiffness (log axis, foam to steel) and the "
+        "set-point approach speed. Hatched: loses contact; blank: the digital loop is unstable; "
+        "dotted: the problem's [k_min, k_max]; vertical line: k_max_sampled; horizontal line: "
+        "approach_speed_max."
+    )
+    return {
+        "summary": env.summary(),
+        "scope": envelope_scope_text(env, job.envelope_scope),
+        "numbers": numbers,
+        "checks": checks,
+        "caption": caption,
+        "notes": list(env.notes),
+    }
+
+
 def _scaled_min(cert: Any, name: str) -> float | None:
     """Smallest eigenvalue of the Jacobi-scaled matrix, as the certificate computed it."""
     ev = cert.scaled_eigenvalues.get(name)
@@ -401,6 +474,7 @@ def build_context(job: JobResult) -> dict[str, Any]:
         },
         "region": region,
         "beyond": beyond,
+        "envelope": _envelope(job),
         "versions": [{"name": _PACKAGE_LABEL.get(n, n), "version": v} for n, v in job.versions],
         "timings": [{"stage": s, "seconds": fmt(t, 3)} for s, t in job.timings],
         "total_seconds": fmt(sum(t for _, t in job.timings), 3),

@@ -20,7 +20,7 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from ..job import JobResult, RegionGrid, Run  # noqa: E402
-from ..plots import simulation_figure  # noqa: E402
+from ..plots import plot_envelope, simulation_figure  # noqa: E402
 
 __all__ = ["runs_figure", "region_figure", "to_svg", "report_figures"]
 
@@ -129,7 +129,8 @@ def report_figures(job: JobResult) -> list[dict[str, str]]:
     """Every figure of a report, as SVG with its id and caption.
 
     One figure per simulated scenario (all controllers of that scenario overlaid) and,
-    when the job computed it, the certified region.
+    when the job computed them, the certified region and the envelope
+    (:func:`lyapforce.plots.plot_envelope`).
 
     Parameters
     ----------
@@ -139,8 +140,8 @@ def report_figures(job: JobResult) -> list[dict[str, str]]:
     Returns
     -------
     list of dict
-        ``{"id", "svg", "caption"}``; ``id`` is ``"region"`` for the region picture and the
-        scenario name otherwise.
+        ``{"id", "svg", "caption"}``; ``id`` is ``"region"`` for the region picture,
+        ``"envelope"`` for the envelope's and the scenario name otherwise.
     """
     out: list[dict[str, str]] = []
     scenarios: list[str] = []
@@ -159,4 +160,7 @@ def report_figures(job: JobResult) -> list[dict[str, str]]:
         out.append({"id": sc, "svg": to_svg(runs_figure(runs), sc), "caption": caption})
     if job.region is not None:
         out.append({"id": "region", "svg": to_svg(region_figure(job.region), "region"), "caption": ""})
+    env = job.envelope
+    if env is not None and env.impact is not None:
+        out.append({"id": "envelope", "svg": to_svg(plot_envelope(env), "envelope"), "caption": ""})
     return out

@@ -67,9 +67,10 @@ def render_html(job: JobResult, *, figures: list[dict[str, str]] | None = None) 
     run_figs = [
         {"id": f["id"], "svg": _inline_svg(f["svg"]), "caption": f["caption"]}
         for f in figs
-        if f["id"] != "region"
+        if f["id"] not in ("region", "envelope")
     ]
     region = next((f for f in figs if f["id"] == "region"), None)
+    envelope = next((f for f in figs if f["id"] == "envelope"), None)
     conditions = [
         {"eq": cond["eq"], "math": to_mathml(cond["latex"] or EQUATIONS.get(cond["eq"], ""), display=True)}
         for cond in ctx["derivation"]["conditions"]
@@ -91,4 +92,5 @@ def render_html(job: JobResult, *, figures: list[dict[str, str]] | None = None) 
         errata=errata,
         run_figures=run_figs,
         region_svg=_inline_svg(region["svg"]) if region else Markup(""),
+        envelope_svg=_inline_svg(envelope["svg"]) if envelope else None,
     )

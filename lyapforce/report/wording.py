@@ -32,6 +32,7 @@ __all__ = [
     "run_label",
     "repair_command",
     "summary_groups",
+    "envelope_confirmation",
 ]
 
 #: How a report names each simulated scenario.
@@ -284,6 +285,25 @@ def repair_command(job: JobResult) -> str:
     return f"lyapforce repair{arg} --kp {g.kp:.6g} --kd {g.kd:.6g} --kf {g.kf:.6g} --ki {g.ki:.6g}"
 
 
+def envelope_confirmation(env: Any) -> str:
+    """Whether the envelope's approach-speed limit was confirmed by nonlinear simulation, in words.
+
+    Parameters
+    ----------
+    env : Envelope
+        :class:`lyapforce.envelope.Envelope`.
+
+    Returns
+    -------
+    str
+    """
+    if not env.checks:
+        return "approach limit not confirmed by simulation"
+    if all(c.agrees for c in env.checks):
+        return "approach limit confirmed by nonlinear point-mass simulation either side"
+    return "a nonlinear point-mass simulation DISAGREES with the approach limit"
+
+
 def _assumptions(job: JobResult) -> str:
     kind = job.bounds.kind
     bounds = {
@@ -361,6 +381,11 @@ def summary_groups(job: JobResult) -> list[dict[str, Any]]:
             {"label": f"largest stable sample period T, zero-order hold ({b.sampled_scope.short()}) (s)",
              "value": fmt(None if b.period_limit is None else b.period_limit.max_period)},
         ]
+
+    env = job.envelope
+    if env is not None:
+        linear.append({"label": f"envelope: which surfaces, how fast ({job.envelope_scope.short()}; "
+                       f"{envelope_confirmation(env)})", "value": env.summary()})
 
     sims = [{"label": f"simulation: {run_label(run)}", "value": run_outcome(run)} for run in job.runs]
     if job.campaign is not None:

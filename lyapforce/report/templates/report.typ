@@ -200,7 +200,7 @@ The arm with the designed gains, contact force from the unilateral plane (8). Th
     ..t.rows.map(r => (if r.unit == "" [#r.name] else [#r.name (#r.unit)], ..r.cells)).flatten(),
   )
 }
-#for f in d.figures.filter(f => f.id != "region") [
+#for f in d.figures.filter(f => f.id not in ("region", "envelope")) [
   #figure(box(width: 88%, fig(f.id)), caption: f.caption)
 ]
 *Campaign*
@@ -257,6 +257,30 @@ The arm with the designed gains, contact force from the unilateral plane (8). Th
   #kv(b.sampled)
   #for n in b.notes [- #n]
 ] else [The analyses beyond the paper were not computed.]
+
+= Envelope
+#if d.envelope != none [
+  #let e = d.envelope
+  Conditions (41)–(43) do not involve the surface stiffness $k$: in continuous time they hold for
+  every $k > 0$. A digital loop with a force filter and a delay is stable only up to some
+  stiffness, and the force integral of (16) winds up in free space before the impact. The
+  envelope says which surfaces these gains can touch and how fast the arm may approach them:
+  #verdict-box(true, e.summary)
+  #text(8.5pt, fill: luma(70))[Scope: #e.scope]
+  #kv(e.numbers)
+  #if d.figures.any(f => f.id == "envelope") [
+    #figure(box(width: 95%, fig("envelope")), caption: e.caption)
+  ]
+  *Nonlinear confirmation of the approach-speed limit.*
+  #if e.checks.len() > 0 {
+    table(
+      columns: 6,
+      ..th([approach speed (m/s)], [linearised analysis predicts], [peak force (N)], [contact losses], [simulation], [agrees]),
+      ..e.checks.map(k => (k.speed, k.predicted, k.peak, k.losses, k.outcome, k.agrees)).flatten(),
+    )
+  } else [No nonlinear confirmation was run (see the scope above).]
+  #for n in e.notes [- #n]
+] else [The envelope was not computed (the notes in the next section say why).]
 
 = Versions and reproduction
 Reproduce this report with:
