@@ -375,7 +375,7 @@ class JobResult:
 
     @property
     def envelope_scope(self) -> Scope:
-        """What the envelope covers (:data:`lyapforce.status.ENVELOPE_ISOTROPIC`, its time model the controller's)."""
+        """What the envelope covers: :data:`lyapforce.status.ENVELOPE_ISOTROPIC`, continuous when T = 0."""
         if self.problem.simulation.sample_period > 0:
             return ENVELOPE_ISOTROPIC
         return dataclasses.replace(ENVELOPE_ISOTROPIC, time=TimeModel.CONTINUOUS)
@@ -725,12 +725,10 @@ def _envelope_stage(problem: Problem, made: Design, settings: JobSettings, notes
     except LyapforceError as exc:
         notes.append(f"envelope: not computed: {exc}")
         return None
-    if not settings.envelope_confirm:
+    if not settings.envelope_confirm and sim.sample_period > 0:  # T = 0: never confirmed (its notes say)
         notes.append(ENVELOPE_QUICK_NOTE.format(settle=problem.simulation.duration))
     return env
 
-
-CONTINUOUS_PERIOD_MS = CONTINUOUS_APPROACH_PERIOD * 1e3
 
 #: Said when the envelope's approach limit was not confirmed by simulation (quick mode).
 ENVELOPE_QUICK_NOTE = (
@@ -755,7 +753,7 @@ def envelope_scope_text(env: Envelope, scope: Scope = ENVELOPE_ISOTROPIC) -> str
     str
     """
     timing = (scope.time.meaning if env.sample_period > 0 else
-              f"{scope.time.meaning} (the approach analysed with a {CONTINUOUS_PERIOD_MS:g} ms digital "
+              f"{scope.time.meaning} (the approach analysed with a {CONTINUOUS_APPROACH_PERIOD * 1e3:g} ms digital "
               "loop standing in for it)")
     if env.checks:
         agree = all(c.agrees for c in env.checks)
