@@ -21,7 +21,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from ..job import JobResult, RegionGrid, Run  # noqa: E402
 from ..linear import RegionComparison  # noqa: E402
-from ..plots import simulation_figure  # noqa: E402
+from ..plots import plot_envelope, simulation_figure  # noqa: E402
 
 __all__ = ["runs_figure", "region_figure", "to_svg", "report_figures"]
 
@@ -151,7 +151,8 @@ def report_figures(job: JobResult) -> list[dict[str, str]]:
     """Every figure of a report, as SVG with its id and caption.
 
     One figure per simulated scenario (all controllers of that scenario overlaid) and,
-    when the job computed it, the certified region.
+    when the job computed them, the certified region and the envelope
+    (:func:`lyapforce.plots.plot_envelope`).
 
     Parameters
     ----------
@@ -161,8 +162,8 @@ def report_figures(job: JobResult) -> list[dict[str, str]]:
     Returns
     -------
     list of dict
-        ``{"id", "svg", "caption"}``; ``id`` is ``"region"`` for the region picture and the
-        scenario name otherwise.
+        ``{"id", "svg", "caption"}``; ``id`` is ``"region"`` for the region picture,
+        ``"envelope"`` for the envelope's and the scenario name otherwise.
     """
     out: list[dict[str, str]] = []
     scenarios: list[str] = []
@@ -183,4 +184,7 @@ def report_figures(job: JobResult) -> list[dict[str, str]]:
         comparison = None if job.beyond is None else job.beyond.comparison
         out.append({"id": "region", "svg": to_svg(region_figure(job.region, comparison), "region"),
                     "caption": ""})
+    env = job.envelope
+    if env is not None and env.impact is not None:
+        out.append({"id": "envelope", "svg": to_svg(plot_envelope(env), "envelope"), "caption": ""})
     return out
