@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def main(argv: list[str]) -> int:
-    from lyapforce.cli.report import report_command
+    from lyapforce.cli.report import report_command_line
     from lyapforce.job import run_job
     from lyapforce.report import write_report_files
     from lyapforce.spec import load_problem
@@ -34,7 +34,7 @@ def main(argv: list[str]) -> int:
         html = Path("reports") / f"{problem.name}.html"
         pdf = Path("reports") / f"{problem.name}.pdf"
         t0 = time.perf_counter()
-        job = run_job(problem, source=str(rel), command=report_command(rel, html, pdf))
+        job = run_job(problem, source=str(rel), command=report_command_line(rel, html, pdf))
         write_report_files(job, html=ROOT / html, pdf=ROOT / pdf)
         print(f"{rel} -> {html}, {pdf} ({time.perf_counter() - t0:.1f} s)", flush=True)
     return 0
