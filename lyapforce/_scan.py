@@ -1,7 +1,7 @@
 """The first loss of a property along a range: a doubling scan, then a bisection.
 
 One home for the search of :func:`lyapforce.envelope.k_max_sampled` (the largest stable
-stiffness of the digital loop) and, once it uses it, :func:`lyapforce.sampled.max_sample_period`
+stiffness of the digital loop) and :func:`lyapforce.sampled.max_sample_period`
 (the largest stable sample period): both scan upward from the low end by factors of 2 until the
 property fails, then bisect the bracket arithmetically to a relative width. Stability need not
 be monotone along either range, so this is the first loss on the scan, not a proof that

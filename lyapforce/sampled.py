@@ -51,6 +51,7 @@ from typing import Any, Literal
 import numpy as np
 import scipy.linalg
 
+from ._scan import first_loss
 from .closedloop import (
     StiffnessLike,
     inertia_matrix,
@@ -545,29 +546,16 @@ def max_sample_period(
     def verdict(t: float) -> SampledVerdict:
         return _verdict_over(loops, pts, bounds, _period(t), bool(delay))
 
-    v = verdict(lo_t)
-    if not v.stable:
-        return SamplePeriodLimit(0.0, None, v, bool(delay), (0.0, lo_t))
-    good, good_v = lo_t, v
-    bad, bad_v = None, None
-    t = lo_t
-    while t < hi_t:
-        t = min(2.0 * t, hi_t)
+    def stable(t: float) -> tuple[bool, SampledVerdict]:
         v = verdict(t)
-        if v.stable:
-            good, good_v = t, v
-        else:
-            bad, bad_v = t, v
-            break
+        return v.stable, v
+
+    # The one doubling-then-bisection search (shared with envelope.k_max_sampled).
+    good, good_v, bad, bad_v = first_loss(stable, lo_t, hi_t, rtol)
+    if good is None:
+        return SamplePeriodLimit(0.0, None, bad_v, bool(delay), (0.0, lo_t))
     if bad is None:
         return SamplePeriodLimit(good, good_v, None, bool(delay), (good, good))
-    while bad - good > rtol * good:
-        mid = 0.5 * (good + bad)
-        v = verdict(mid)
-        if v.stable:
-            good, good_v = mid, v
-        else:
-            bad, bad_v = mid, v
     return SamplePeriodLimit(good, good_v, bad_v, bool(delay), (good, bad))
 
 
