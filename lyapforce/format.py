@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-__all__ = ["fmt", "fmt_vec", "fmt_interval", "MINUS", "ZERO_RTOL"]
+__all__ = ["fmt", "fmt_vec", "fmt_interval", "gain_flags_text", "MINUS", "ZERO_RTOL"]
 
 #: The typographic minus sign (U+2212); a hyphen is not a minus.
 MINUS = "\u2212"
@@ -145,3 +145,21 @@ def fmt_interval(
         return "empty"
     text = f"({fmt(interval[0], sig, plain=plain)}, {fmt(interval[1], sig, plain=plain)})"
     return text + (f" {unit}" if unit else "")
+
+
+def gain_flags_text(gains: object) -> str:
+    """``--kp … --kd … --kf … --ki …`` for a command line (6 digits: they paste back exactly).
+
+    The one spelling of a gain set as flags, used by ``check``'s and the report's suggested
+    ``lyapforce repair`` command.
+
+    Parameters
+    ----------
+    gains : Gains
+        :class:`lyapforce.spec.Gains` (``kp, kd, kf, ki``).
+
+    Returns
+    -------
+    str
+    """
+    return " ".join(f"--{k} {fmt(getattr(gains, k), 6, plain=True)}" for k in ("kp", "kd", "kf", "ki"))

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
+from ..format import gain_flags_text
 from ..spec import Gains, PlantBounds, positive_number, to_dict
 from ..status import LINEAR_SEARCH_ANY_SPD, BoundsKind, theorem_scope
 from ..workflow import GAIN_NAMES, problem_bounds
@@ -134,7 +135,7 @@ def repair_command_line(
     str
     """
     g, b = res.gains, res.bounds
-    gains = f"--kp {num(g.kp)} --kd {num(g.kd)} --kf {num(g.kf)} --ki {num(g.ki)}"
+    gains = gain_flags_text(g)
     if problem is not None:
         return f"lyapforce repair {shlex.quote(str(problem))} {gains}"
     line = f"lyapforce repair {gains} --lambda-max {num(b.lambda_max)} --phi {num(b.phi)}"

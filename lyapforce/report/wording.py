@@ -13,6 +13,7 @@ from __future__ import annotations
 import shlex
 from typing import Any
 
+from ..format import gain_flags_text
 from ..job import JobResult, Run
 from ..status import BoundsKind, ScopeGroup
 from ._format import fmt, fmt_interval
@@ -284,7 +285,7 @@ def repair_command(job: JobResult) -> str:
     arg = "" if src == "built-in default" else (
         " " + shlex.quote(src) if src.endswith(".toml") else " PROBLEM.toml"
     )
-    return f"lyapforce repair{arg} --kp {g.kp:.6g} --kd {g.kd:.6g} --kf {g.kf:.6g} --ki {g.ki:.6g}"
+    return f"lyapforce repair{arg} {gain_flags_text(g)}"
 
 
 def envelope_confirmation(env: Any) -> str:
