@@ -44,6 +44,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from .errors import interrupted
+
 __all__ = [
     "CompiledModel",
     "FastRecord",
@@ -562,9 +564,24 @@ def dynamics(model: CompiledModel, q: Array, qd: Array) -> dict[str, Array]:
         ``C_Q q̇ + g_Q`` (n,), ``gravity`` = ``g_Q`` (n,).
     """
     q = np.asarray(q, dtype=float)
-    out = _dyn(model.arrays, q, np.asarray(qd, dtype=float), _workspace(q.shape[0]))
+    out = _call(_dyn, model.arrays, q, np.asarray(qd, dtype=float), _workspace(q.shape[0]))
     return dict(zip(("x", "J", "Jdot_qd", "B_Q", "bias", "gravity"), [a.copy() for a in out],
                     strict=True))
+
+
+def _call(kernel: Any, *args: Any) -> Any:
+    """Call a compiled kernel; a Ctrl-C during the call is re-raised as ``KeyboardInterrupt``.
+
+    numba calls back into Python to load its cached code and to build exceptions; a SIGINT
+    landing there surfaces as a ``SystemError`` caused by the interrupt, which is not an
+    error of the run (:func:`lyapforce.errors.interrupted`).
+    """
+    try:
+        return kernel(*args)
+    except SystemError as exc:
+        if interrupted(exc):
+            raise KeyboardInterrupt from None
+        raise
 
 
 # --------------------------------------------------------------------------- law and loops
@@ -850,11 +867,11 @@ def run_digital(
     """
     law, g, inv_md, nrm, c0, f_d = _common(model, controller, gains, f_d, m_d, n, x0)
     nz = np.zeros((0, 3)) if noise is None else np.ascontiguousarray(noise, dtype=float)
-    out = _digital(model.arrays, np.array(q0, dtype=float), np.array(qd0, dtype=float),
-                   np.array(integral0, dtype=float), np.array(x_d0, dtype=float),
-                   np.array(x_d1, dtype=float), int(i_switch), nrm, c0, float(k), f_d,
-                   np.array(x_inf, dtype=float), float(T), int(substeps), int(steps),
-                   integrator == "rk4", law, g, inv_md, nz, float(alpha), float(r2), float(v2max))
+    out = _call(_digital, model.arrays, np.array(q0, dtype=float), np.array(qd0, dtype=float),
+                np.array(integral0, dtype=float), np.array(x_d0, dtype=float),
+                np.array(x_d1, dtype=float), int(i_switch), nrm, c0, float(k), f_d,
+                np.array(x_inf, dtype=float), float(T), int(substeps), int(steps),
+                integrator == "rk4", law, g, inv_md, nz, float(alpha), float(r2), float(v2max))
     return _record(out, float(T))
 
 
@@ -899,11 +916,11 @@ def run_continuous(
         Squared divergence distance (m²) and speed (m²/s²).
     """
     law, g, inv_md, nrm, c0, f_d = _common(model, controller, gains, f_d, m_d, n, x0)
-    out = _continuous(model.arrays, np.array(q0, dtype=float), np.array(qd0, dtype=float),
-                      np.array(integral0, dtype=float), np.array(x_d0, dtype=float),
-                      np.array(x_d1, dtype=float), float(t_switch), nrm, c0, float(k), f_d,
-                      np.array(x_inf, dtype=float), float(h), int(steps), integrator == "rk4",
-                      law, g, inv_md, float(r2), float(v2max))
+    out = _call(_continuous, model.arrays, np.array(q0, dtype=float), np.array(qd0, dtype=float),
+                np.array(integral0, dtype=float), np.array(x_d0, dtype=float),
+                np.array(x_d1, dtype=float), float(t_switch), nrm, c0, float(k), f_d,
+                np.array(x_inf, dtype=float), float(h), int(steps), integrator == "rk4",
+                law, g, inv_md, float(r2), float(v2max))
     return _record(out, float(h))
 
 

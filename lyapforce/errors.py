@@ -164,3 +164,20 @@ class ProofSingularError(ProofError, SingularWorkspaceError):
     def __init__(self, message: str, *, x: Any, q: Any, sigma: float) -> None:
         self.x, self.q, self.sigma = x, q, sigma
         super().__init__(message)
+
+
+def interrupted(exc: BaseException) -> bool:
+    """Whether ``exc`` is, or was caused by, a Ctrl-C (``KeyboardInterrupt``).
+
+    A Ctrl-C that lands while a compiled (numba) kernel calls back into Python (numba
+    unpickles its cached code and its exceptions that way) comes out as a ``SystemError``
+    whose cause chain holds the ``KeyboardInterrupt``; callers treat both alike.
+    """
+    seen: set[int] = set()
+    cur: BaseException | None = exc
+    while cur is not None and id(cur) not in seen:
+        if isinstance(cur, KeyboardInterrupt):
+            return True
+        seen.add(id(cur))
+        cur = cur.__cause__ or cur.__context__
+    return False

@@ -203,6 +203,43 @@ class TestInterrupts:
         assert took < 2.5, took  # 2 s, plus the test's own polling
         assert left == []
 
+    def test_an_interrupt_inside_a_compiled_kernel_is_an_interrupt(self) -> None:
+        # numba calls back into Python (to unpickle cached code or build an exception); a
+        # SIGINT there surfaces as SystemError caused by KeyboardInterrupt (seen in CI).
+        from lyapforce import _fastsim
+        from lyapforce.errors import interrupted
+
+        def kernel() -> None:
+            try:
+                raise KeyboardInterrupt
+            except KeyboardInterrupt as k:
+                raise SystemError("returned a result with an exception set") from k
+
+        with pytest.raises(KeyboardInterrupt):
+            _fastsim._call(kernel)
+        with pytest.raises(SystemError):  # a SystemError of another cause is not hidden
+            _fastsim._call(lambda: (_ for _ in ()).throw(SystemError("other")))
+        assert not interrupted(SystemError("other"))
+
+    def test_the_cli_reports_a_wrapped_interrupt_as_interrupted(self) -> None:
+        import typer
+        from typer.testing import CliRunner
+
+        from lyapforce.cli._common import guarded
+
+        @guarded
+        def body() -> None:
+            try:
+                raise KeyboardInterrupt
+            except KeyboardInterrupt as k:
+                raise SystemError("wrapped") from k
+
+        app = typer.Typer()
+        app.command()(body)
+        res = CliRunner().invoke(app, [])
+        assert res.exit_code == 130
+        assert "error: interrupted." in res.output
+
     @pytest.mark.slow
     def test_ctrl_c_stops_an_in_process_campaign(self) -> None:
         rc, took, err, left = self._interrupt_campaign(["--workers", "0"], wait_children=0)

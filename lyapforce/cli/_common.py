@@ -16,7 +16,7 @@ import numpy as np
 import typer
 
 from .._io import OutputError
-from ..errors import LyapforceError, SolverInaccurateWarning
+from ..errors import LyapforceError, SolverInaccurateWarning, interrupted
 from ..format import fmt
 from ..spec import Problem, default_problem, load_problem, to_dict
 
@@ -141,6 +141,11 @@ def guarded(fn: F) -> F:
         except OSError as exc:  # a file that cannot be read or written: say which, no traceback
             where = f" {str(exc.filename)!r}" if getattr(exc, "filename", None) else ""
             fail(f"cannot access{where}: {exc.strerror or exc}.")
+        except Exception as exc:  # a Ctrl-C wrapped by a library (numba: SystemError from it)
+            if not interrupted(exc):
+                raise
+            typer.echo("error: interrupted.", err=True)
+            raise typer.Exit(INTERRUPTED) from None
 
     return wrapper  # type: ignore[return-value]
 
