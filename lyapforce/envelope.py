@@ -21,7 +21,7 @@ the surface with a wound-up integral. This module answers, for one gain set and 
     ``β s² + k_D s + k_P`` do not involve ``k``).
 ``k_max_sampled``
     The same for the digital loop at the controller's period T with the sensor's filter and
-    delay (:func:`lyapforce.sampled.sensor_closed_loop`, the exact ZOH discretisation), by
+    delay (:func:`lyapforce.sampled.sampled_verdict`, the exact ZOH discretisation), by
     scan and bisection on ``k`` of the largest spectral radius over a grid of ``β``.
 ``approach_speed_max``
     The largest speed of the position set point towards the surface for which, after the
@@ -56,9 +56,9 @@ import numpy as np
 from ._scan import first_loss
 from .errors import SpecError
 from .linear import inertia_range
-from .sampled import discretize, plant_matrices, sensor_chain, sensor_closed_loop
+from .sampled import discretize, plant_matrices, sampled_verdict, sensor_chain
 from .spec import ControllerSpec, Gains, PlantBounds, Problem, SensorSpec, to_dict
-from .tolerances import SAMPLED_BISECTION_RTOL, SAMPLED_SPECTRAL_RTOL
+from .tolerances import SAMPLED_BISECTION_RTOL
 
 __all__ = [
     "EnvelopeStatus",
@@ -186,18 +186,6 @@ class SampledStiffnessLimit:
     betas: tuple[float, ...]
 
 
-def _worst_radius(gains: Gains, betas: np.ndarray, k: float, T: float, sensor: Any) -> tuple[float, float]:
-    worst, where = -1.0, float(betas[0])
-    for b in betas:
-        A = sensor_closed_loop(gains, float(b), k, T, sensor=sensor)
-        r = float(np.max(np.abs(np.linalg.eigvals(A))))
-        if not np.isfinite(r):
-            r = math.inf
-        if r > worst:
-            worst, where = r, float(b)
-    return worst, where
-
-
 def k_max_sampled(
     gains: Gains,
     bounds: PlantBounds,
@@ -210,10 +198,10 @@ def k_max_sampled(
 ) -> SampledStiffnessLimit:
     """Largest k for which the digital loop at T (filter, delay, ZOH) is stable over β.
 
-    k is scanned upward from ``k_range[0]`` by factors of 2 until the largest spectral radius
-    of :func:`lyapforce.sampled.sensor_closed_loop` over ``n_beta`` geometric β in
-    ``[λ_m, λ_M]`` reaches ``1 - SAMPLED_SPECTRAL_RTOL``, then the bracket is bisected to
-    relative width ``rtol``. (Stability need not be monotone in k; this is the first loss.)
+    k is scanned upward from ``k_range[0]`` by factors of 2 until
+    :func:`lyapforce.sampled.sampled_verdict` at ``k`` (the sensor in the loop, ``n_beta``
+    geometric β in ``[λ_m, λ_M]``) is unstable, then the bracket is bisected to relative width
+    ``rtol``. (Stability need not be monotone in k; this is the first loss.)
 
     Parameters
     ----------
@@ -243,11 +231,10 @@ def k_max_sampled(
         return SampledStiffnessLimit(None, EnvelopeStatus.NOT_APPLICABLE, 0.0, (0.0, 0.0), None,
                                      None, bt)
     lo_k, hi_k = float(k_range[0]), float(k_range[1])
-    limit = 1.0 - SAMPLED_SPECTRAL_RTOL
 
     def stable(k: float) -> tuple[bool, tuple[float, float]]:
-        r, where = _worst_radius(gains, betas, k, T, sensor)
-        return r < limit, (r, where)
+        v = sampled_verdict(gains, bounds, k, T, sensor=sensor, n_grid=n_beta)
+        return v.stable, (v.spectral_radius, v.worst_B[0][0])
 
     good, _, bad, bad_info = first_loss(stable, lo_k, hi_k, rtol)
     if bad is None:

@@ -229,43 +229,130 @@ def discretize(A: np.ndarray, Bp: np.ndarray, T: float) -> tuple[np.ndarray, np.
     return E[:n, :n], E[:n, n:]
 
 
-def _controller(gains: Gains, stiffness: float, n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``w = K_p p + K_σ σ`` of the sampled law (16): the rows H of (27) minus the contact's."""
+def sensor_chain(sensor: Any, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    r"""The digital force sensor as a discrete state space ``m_j = C s_j + D r_j``.
+
+    The raw sample ``r_j`` is delayed by ``d = sensor.delay_samples`` samples, then filtered.
+    The filter is the exact ZOH equivalent ``(Φ_f, Γ_f)`` of ``ω_c/(s + ω_c)`` (order 1) or
+    ``ω_c²/(s² + 2ζω_c s + ω_c²)`` (order 2), ``ω_c = 2π f_c``, updated with the current
+    sample and read after the update, ``x_j = Φ_f x_{j-1} + Γ_f u_j``, ``m_j = C_f x_j``
+    (order 1: ``m_j = m_{j-1} + a (u_j - m_{j-1})``, ``a = 1 - e^{-ω_c T}``, as in
+    :class:`lyapforce.simulate.SensorModel`).
+
+    Parameters
+    ----------
+    sensor : SensorSpec or None
+        Filter and delay (None: an ideal sensor, ``m_j = r_j``).
+    T : float
+        Sample period, s.
+
+    Returns
+    -------
+    A, B, C, D : ndarray
+        ``s_{j+1} = A s_j + B r_j``, ``m_j = C s_j + D r_j``; the state is the delay line
+        ``(r_{j-1}, …, r_{j-d})`` followed by the filter state ``x_{j-1}`` (0, 1 or 2 entries).
+    """
+    t = _period(T)
+    d = 0 if sensor is None else int(sensor.delay_samples)
+    fc = None if sensor is None else sensor.cutoff_hz
+    if fc is None:
+        Af = np.zeros((0, 0))
+        Bf = np.zeros((0, 1))
+        Cf = np.zeros((1, 0))
+    else:
+        w = 2.0 * np.pi * float(fc)
+        if sensor.filter_order == 1:
+            Af, Bf, Cf = np.array([[-w]]), np.array([[w]]), np.array([[1.0]])
+        else:
+            z = float(sensor.damping)
+            Af = np.array([[0.0, 1.0], [-w * w, -2.0 * z * w]])
+            Bf, Cf = np.array([[0.0], [w * w]]), np.array([[1.0, 0.0]])
+    nf = Af.shape[0]
+    if nf:
+        Pf, Gf = discretize(Af, Bf, t)
+    ns = d + nf
+    A = np.zeros((ns, ns))
+    B = np.zeros((ns, 1))
+    # Delayed sample u_j = Cu s_j + Du r_j: the oldest entry of the line (or r_j when d = 0).
+    Cu = np.zeros((1, ns))
+    Du = np.zeros((1, 1))
+    if d:
+        A[1:d, : d - 1] = np.eye(d - 1)  # shift the line
+        B[0, 0] = 1.0
+        Cu[0, d - 1] = 1.0
+    else:
+        Du[0, 0] = 1.0
+    if not nf:
+        return A, B, Cu, Du
+    # x_j = Φ_f x_{j-1} + Γ_f u_j;  m_j = C_f x_j.
+    A[d:, d:] = Pf
+    A[d:, :] += Gf @ Cu
+    B[d:] += Gf @ Du
+    C = Cf @ A[d:, :]
+    D = Cf @ B[d:]
+    return A, B, C, D
+
+
+def _controller(
+    gains: Gains, stiffness: float, n: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``w = K_p p + K_σ σ`` of the sampled law (16): the rows H of (27) minus the contact's.
+
+    Also ``K_f``, the force-feedback part of ``K_p`` (H less the same law with ``k_F = 0``):
+    the term ``k_F k n nᵀ e`` through which a measured force enters (:func:`_closed_loop_at`).
+    """
     H = loop_rows(gains.kp, gains.kd, gains.kf, gains.ki, stiffness, n)
     H0 = loop_rows(0.0, 0.0, 0.0, 0.0, stiffness, n)  # the spring k n nᵀ e, part of the plant
+    Hf = loop_rows(gains.kp, gains.kd, 0.0, gains.ki, stiffness, n)  # no force feedback
     K = H - H0
-    return K[:, :6], K[:, 6:7]
+    return K[:, :6], K[:, 6:7], (H - Hf)[:, :6]
 
 
 def _loop(gains: Gains, B: Any, stiffness: float, n: np.ndarray) -> tuple[Any, ...]:
     """The T-independent parts of :func:`discrete_closed_loop` at one ``(B, k)``.
 
     Plant, controller and the closed-form ZOH terms (:func:`_zoh_terms`), computed once per
-    vertex and reused for every T of a scan or bisection.
+    vertex and reused for every T of a scan or bisection. ``G_f`` is the column through which
+    the normal error ``c_e p = nᵀe`` enters the force feedback: ``K_f = G_f c_e``
+    (:func:`_controller`), so ``G_f = K_f c_eᵀ`` since ``c_e c_eᵀ = nᵀn = 1``.
     """
     A, Bp, ce = _plant(B, stiffness, n)
-    Kp, Ks = _controller(gains, stiffness, n)
-    return A, Bp, ce, Kp, Ks, _zoh_terms(A, Bp)
+    Kp, Ks, Kf = _controller(gains, stiffness, n)
+    return A, Bp, ce, Kp, Ks, Kf @ ce.T, _zoh_terms(A, Bp)
 
 
-def _closed_loop_at(loop: tuple[Any, ...], t: float, delay: bool) -> np.ndarray:
-    """``A_cl`` (module docstring) from :func:`_loop` at period ``t`` (s, already checked)."""
-    A, Bp, ce, Kp, Ks, terms = loop
+def _closed_loop_at(
+    loop: tuple[Any, ...], t: float, delay: bool, sensor: Any = None
+) -> np.ndarray:
+    """``A_cl`` (module docstring) from :func:`_loop` at period ``t`` (s, already checked).
+
+    With a force sensor (:func:`sensor_chain`, state ``s``) the controller sees the measured
+    normal error ``μ = C s + D c_e p`` instead of ``c_e p = nᵀe`` (the normal force error
+    over k): ``w = K_p p + K_σ σ + G_f (μ − c_e p)``, ``σ⁺ = σ + t μ``,
+    ``s⁺ = A_s s + B_s c_e p``. An ideal sensor (no state, ``D = 1``) gives the loop of the
+    module docstring exactly. State ``(p, σ, s)``, then ``w_{j-1}`` with ``delay``.
+    """
+    A, Bp, ce, Kp, Ks, Gf, terms = loop
     if terms is not None:
         Phi, Gam = _zoh_at(terms, t)
     else:
         Phi, Gam = discretize(A, Bp, t)
-    if not delay:
-        top = np.hstack([Phi + Gam @ Kp, Gam @ Ks])
-        bottom = np.hstack([t * ce, np.ones((1, 1))])
-        return np.vstack([top, bottom])
-    Acl = np.zeros((10, 10))
+    As, Bs, Cs, Ds = sensor_chain(sensor, t)
+    ns = As.shape[0]
+    m = 7 + ns  # (p, σ, s)
+    W = np.hstack([Kp + Gf @ ((Ds - 1.0) @ ce), Ks, Gf @ Cs])  # w = W (p, σ, s)
+    Acl = np.zeros((m + 3, m + 3) if delay else (m, m))
     Acl[:6, :6] = Phi
-    Acl[:6, 7:] = Gam
-    Acl[6, :6] = t * ce[0]
+    if delay:
+        Acl[:6, m:] = Gam
+        Acl[m:, :m] = W
+    else:
+        Acl[:6, :m] += Gam @ W
+    Acl[6, :6] = t * (Ds @ ce)[0]
     Acl[6, 6] = 1.0
-    Acl[7:, :6] = Kp
-    Acl[7:, 6:7] = Ks
+    Acl[6, 7:m] = t * Cs[0]
+    Acl[7:m, :6] = Bs @ ce
+    Acl[7:m, 7:m] = As
     return Acl
 
 
@@ -277,8 +364,13 @@ def discrete_closed_loop(
     *,
     delay: bool = False,
     normal: Any = (0.0, 0.0, 1.0),
+    sensor: Any = None,
 ) -> np.ndarray:
-    """The sampled-data closed-loop matrix ``A_cl`` (module docstring).
+    """The sampled-data closed-loop matrix ``A_cl`` (module docstring), sensor in the loop.
+
+    With a force sensor (:func:`sensor_chain`: filter and transport delay of ``[sensor]``)
+    the force feedback and the force integral use the measured force (:func:`_closed_loop_at`);
+    its delay is on the force signal (a streamed sensor), ``delay`` is on the whole command.
 
     Parameters
     ----------
@@ -294,15 +386,18 @@ def discrete_closed_loop(
         One-sample delay between sampling and applying the control.
     normal : (3,) array
         Unit normal n.
+    sensor : SensorSpec, optional
+        Filter and delay of the force signal (None: ideal).
 
     Returns
     -------
     ndarray
-        (7, 7) on ``(ẋ, e, σ)``, or (10, 10) on ``(ẋ, e, σ, w_{j-1})`` with ``delay``.
+        (7, 7) on ``(ẋ, e, σ)``, or (10, 10) on ``(ẋ, e, σ, w_{j-1})`` with ``delay``; a
+        sensor adds its ``d + filter order`` states after σ.
     """
     t = _period(T)
     n = unit_normal(normal)
-    return _closed_loop_at(_loop(gains, B, stiffness, n), t, bool(delay))
+    return _closed_loop_at(_loop(gains, B, stiffness, n), t, bool(delay), sensor)
 
 
 def spectral_radius(
@@ -313,6 +408,7 @@ def spectral_radius(
     *,
     delay: bool = False,
     normal: Any = (0.0, 0.0, 1.0),
+    sensor: Any = None,
 ) -> float:
     """Spectral radius of :func:`discrete_closed_loop` (stable iff < 1).
 
@@ -330,12 +426,14 @@ def spectral_radius(
         One-sample delay.
     normal : (3,) array
         Unit normal n.
+    sensor : SensorSpec, optional
+        Filter and delay of the force signal.
 
     Returns
     -------
     float
     """
-    A = discrete_closed_loop(gains, B, stiffness, T, delay=delay, normal=normal)
+    A = discrete_closed_loop(gains, B, stiffness, T, delay=delay, normal=normal, sensor=sensor)
     return float(np.max(np.abs(np.linalg.eigvals(A))))
 
 
@@ -385,6 +483,8 @@ class SampledVerdict:
     lambda_min_assumed : bool
         λ_m was not given and :func:`~lyapforce.closedloop.assumed_lambda_min` (1 % of λ_M)
         stood in for it.
+    sensor : SensorSpec or None
+        The force sensor (filter, delay) in the loop; None: ideal.
     """
 
     stable: bool
@@ -395,6 +495,7 @@ class SampledVerdict:
     delay: bool
     samples: int
     lambda_min_assumed: bool = False
+    sensor: Any = None
 
 
 def _verdict_over(
@@ -403,11 +504,14 @@ def _verdict_over(
     bounds: PlantBounds,
     t: float,
     delay: bool,
+    sensor: Any = None,
 ) -> SampledVerdict:
     """:func:`sampled_verdict` at period ``t`` from the vertices' :func:`_loop` parts."""
     worst = (-1.0, np.eye(3), 0.0)
     for loop, (B, k) in zip(loops, pts, strict=True):
-        r = float(np.max(np.abs(np.linalg.eigvals(_closed_loop_at(loop, t, delay)))))
+        r = float(np.max(np.abs(np.linalg.eigvals(_closed_loop_at(loop, t, delay, sensor)))))
+        if not np.isfinite(r):
+            r = math.inf  # a non-finite radius is unstable, never skipped as "not larger"
         if r > worst[0]:
             worst = (r, B, k)
     return SampledVerdict(
@@ -419,6 +523,7 @@ def _verdict_over(
         delay=bool(delay),
         samples=len(pts),
         lambda_min_assumed=inertia_range(bounds).assumed,
+        sensor=sensor,
     )
 
 
@@ -432,6 +537,7 @@ def sampled_verdict(
     vertices: Literal["isotropic", "aligned"] = "isotropic",
     n_grid: int = 3,
     normal: Any = None,
+    sensor: Any = None,
 ) -> SampledVerdict:
     """Stability of the sampled-data loop at period T over the polytope.
 
@@ -453,6 +559,8 @@ def sampled_verdict(
         Points per axis of the geometric (β, k) grid, endpoints included (>= 2).
     normal : (3,) array, optional
         Plane normal; default the environment's or ``(0, 0, 1)``.
+    sensor : SensorSpec, optional
+        Force sensor filter and delay in the loop (:func:`discrete_closed_loop`).
 
     Returns
     -------
@@ -462,7 +570,7 @@ def sampled_verdict(
     n = unit_normal(normal, stiffness)
     pts = _samples(bounds, stiffness, n, vertices, n_grid)
     loops = [_loop(gains, B, k, n) for B, k in pts]
-    return _verdict_over(loops, pts, bounds, t, bool(delay))
+    return _verdict_over(loops, pts, bounds, t, bool(delay), sensor)
 
 
 @dataclass(frozen=True)
@@ -503,6 +611,7 @@ def max_sample_period(
     t_min: float = 1e-6,
     t_max: float = 1.0,
     rtol: float = SAMPLED_BISECTION_RTOL,
+    sensor: Any = None,
 ) -> SamplePeriodLimit:
     """The largest T for which :func:`sampled_verdict` is stable, by scan and bisection.
 
@@ -530,6 +639,8 @@ def max_sample_period(
         Scan range, s.
     rtol : float
         Relative width of the final bracket.
+    sensor : SensorSpec, optional
+        Force sensor filter and delay in the loop.
 
     Returns
     -------
@@ -544,7 +655,7 @@ def max_sample_period(
     loops = [_loop(gains, B, k, n) for B, k in pts]  # once: only T changes below
 
     def verdict(t: float) -> SampledVerdict:
-        return _verdict_over(loops, pts, bounds, _period(t), bool(delay))
+        return _verdict_over(loops, pts, bounds, _period(t), bool(delay), sensor)
 
     def stable(t: float) -> tuple[bool, SampledVerdict]:
         v = verdict(t)
@@ -577,6 +688,8 @@ class SamplePeriodConstraint:
         ``"isotropic"`` or ``"aligned"``.
     normal : (float, float, float)
         Plane normal.
+    sensor : SensorSpec or None
+        Filter and delay of the force sensor in the loop (None: ideal).
     """
 
     sample_period: float
@@ -585,6 +698,7 @@ class SamplePeriodConstraint:
     delay: bool = False
     vertices: str = "isotropic"
     normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    sensor: Any = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "sample_period", _period(self.sample_period))
@@ -592,18 +706,25 @@ class SamplePeriodConstraint:
 
     @classmethod
     def from_problem(
-        cls, problem: Problem, bounds: PlantBounds | None = None, *, delay: bool = False
+        cls,
+        problem: Problem,
+        bounds: PlantBounds | None = None,
+        *,
+        delay: bool = False,
+        with_sensor: bool = False,
     ) -> SamplePeriodConstraint:
         """Build from a problem: its ``simulation.sample_period`` and environment.
 
         Parameters
         ----------
         problem : Problem
-            Gives T (``simulation.sample_period``, > 0), the stiffness range and n.
+            Gives T (``simulation.sample_period``, > 0), the stiffness range, n and the sensor.
         bounds : PlantBounds, optional
             Plant bounds; default ``problem.bounds``.
         delay : bool
             One-sample delay.
+        with_sensor : bool
+            Put the problem's ``[sensor]`` (filter, delay) in the loop.
 
         Returns
         -------
@@ -618,10 +739,12 @@ class SamplePeriodConstraint:
                 "simulation.sample_period", "is 0 (continuous time): no sampled-data constraint."
             )
         env = problem.environment
-        return cls(T, b, (env.stiffness_min, env.stiffness_max), delay, "isotropic", env.normal)
+        sensor = problem.sensor if with_sensor else None
+        return cls(T, b, (env.stiffness_min, env.stiffness_max), delay, "isotropic", env.normal,
+                   sensor)
 
     def verdict(self, gains: Gains) -> SampledVerdict:
-        """:func:`sampled_verdict` at this constraint's T.
+        """:func:`sampled_verdict` at this constraint's T (with its sensor).
 
         Parameters
         ----------
@@ -640,6 +763,7 @@ class SamplePeriodConstraint:
             delay=self.delay,
             vertices=self.vertices,  # type: ignore[arg-type]
             normal=self.normal,
+            sensor=self.sensor,
         )
 
     def margin(self, gains: Gains) -> float:
@@ -803,274 +927,9 @@ def tune_sampled(
     )
 
 
-# --------------------------------------------------------------------------- sensor in the loop
-# Added for the envelope (lyapforce.envelope): the force sensor's low-pass filter and transport
-# delay of ``[sensor]`` in the sampled-data loop. The plant and its exact ZOH discretisation are
-# those above (:func:`plant_matrices`, :func:`discretize`).
+#: The names the envelope work gave the sensor loop and its verdict: :func:`discrete_closed_loop`
+#: and :func:`sampled_verdict` take ``sensor=`` themselves (one code path with and without it).
+sensor_closed_loop = discrete_closed_loop
+sensor_verdict = sampled_verdict
 
-
-def _loop_normal(normal: Any, stiffness: Any) -> np.ndarray:
-    """The unit normal: ``normal``, else the environment's, else ``(0, 0, 1)`` (validated).
-
-    The same rule as the normal of :func:`sampled_verdict` (``closedloop.unit_normal`` once
-    the numeric home is merged; kept local so that this block does not depend on where it lives).
-    """
-    if normal is None:
-        normal = stiffness.n if hasattr(stiffness, "n") else (0.0, 0.0, 1.0)
-    n = np.asarray(normal, dtype=float).reshape(-1)
-    if n.shape != (3,) or not np.all(np.isfinite(n)) or np.linalg.norm(n) < 1e-12:
-        raise SpecError("normal", f"expected a non-zero 3-vector, got {normal!r}.")
-    return n / np.linalg.norm(n)
-
-
-def sensor_chain(sensor: Any, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    r"""The digital force sensor as a discrete state space ``m_j = C s_j + D r_j``.
-
-    The raw sample ``r_j`` is delayed by ``d = sensor.delay_samples`` samples, then filtered.
-    The filter is the exact ZOH equivalent ``(Φ_f, Γ_f)`` of ``ω_c/(s + ω_c)`` (order 1) or
-    ``ω_c²/(s² + 2ζω_c s + ω_c²)`` (order 2), ``ω_c = 2π f_c``, updated with the current
-    sample and read after the update, ``x_j = Φ_f x_{j-1} + Γ_f u_j``, ``m_j = C_f x_j``
-    (order 1: ``m_j = m_{j-1} + a (u_j - m_{j-1})``, ``a = 1 - e^{-ω_c T}``, as in
-    :class:`lyapforce.simulate.SensorModel`).
-
-    Parameters
-    ----------
-    sensor : SensorSpec or None
-        Filter and delay (None: an ideal sensor, ``m_j = r_j``).
-    T : float
-        Sample period, s.
-
-    Returns
-    -------
-    A, B, C, D : ndarray
-        ``s_{j+1} = A s_j + B r_j``, ``m_j = C s_j + D r_j``; the state is the delay line
-        ``(r_{j-1}, …, r_{j-d})`` followed by the filter state ``x_{j-1}`` (0, 1 or 2 entries).
-    """
-    t = _period(T)
-    d = 0 if sensor is None else int(sensor.delay_samples)
-    fc = None if sensor is None else sensor.cutoff_hz
-    if fc is None:
-        Af = np.zeros((0, 0))
-        Bf = np.zeros((0, 1))
-        Cf = np.zeros((1, 0))
-    else:
-        w = 2.0 * np.pi * float(fc)
-        if sensor.filter_order == 1:
-            Af, Bf, Cf = np.array([[-w]]), np.array([[w]]), np.array([[1.0]])
-        else:
-            z = float(sensor.damping)
-            Af = np.array([[0.0, 1.0], [-w * w, -2.0 * z * w]])
-            Bf, Cf = np.array([[0.0], [w * w]]), np.array([[1.0, 0.0]])
-    nf = Af.shape[0]
-    if nf:
-        Pf, Gf = discretize(Af, Bf, t)
-    ns = d + nf
-    A = np.zeros((ns, ns))
-    B = np.zeros((ns, 1))
-    # Delayed sample u_j = Cu s_j + Du r_j: the oldest entry of the line (or r_j when d = 0).
-    Cu = np.zeros((1, ns))
-    Du = np.zeros((1, 1))
-    if d:
-        A[1:d, : d - 1] = np.eye(d - 1)  # shift the line
-        B[0, 0] = 1.0
-        Cu[0, d - 1] = 1.0
-    else:
-        Du[0, 0] = 1.0
-    if not nf:
-        return A, B, Cu, Du
-    # x_j = Φ_f x_{j-1} + Γ_f u_j;  m_j = C_f x_j.
-    A[d:, d:] = Pf
-    A[d:, :] += Gf @ Cu
-    B[d:] += Gf @ Du
-    C = Cf @ A[d:, :]
-    D = Cf @ B[d:]
-    return A, B, C, D
-
-
-def sensor_closed_loop(
-    gains: Gains,
-    B: Any,
-    stiffness: float,
-    T: float,
-    *,
-    sensor: Any = None,
-    normal: Any = (0.0, 0.0, 1.0),
-) -> np.ndarray:
-    r"""The sampled-data loop of (16) with the force sensor's filter and delay in it.
-
-    State ``(ẋ, e, I, s)``: the plant ``p = (ẋ, e)`` of :func:`plant_matrices` discretised
-    exactly (:func:`discretize`), the force integral ``I = ∫ n^T(f_d - f_m)`` in N s, and the
-    sensor state ``s`` of :func:`sensor_chain`. With ``r_j = k n^T e_j`` (the normal force
-    error, exact for the spring) and ``m_j = C s_j + D r_j`` its measurement,
-
-    .. math::
-
-        w_j = -k_D \dot x_j + k_P e_j + k_F n\, m_j + k_I n I_j,\quad
-        p_{j+1} = Φ p_j + Γ w_j,\quad I_{j+1} = I_j + T m_j .
-
-    With an ideal sensor this is :func:`discrete_closed_loop` (no delay) in the coordinates
-    ``I = k σ`` (same eigenvalues). The delay here is on the force signal (a streamed
-    sensor); :func:`discrete_closed_loop`'s ``delay`` is on the whole command.
-
-    Parameters
-    ----------
-    gains : Gains
-        Controller gains.
-    B : float or (3, 3) array
-        Inertia at the equilibrium, kg.
-    stiffness : float
-        k, N/m.
-    T : float
-        Sample period, s.
-    sensor : SensorSpec, optional
-        Filter and delay (None: ideal).
-    normal : (3,) array
-        Unit normal n.
-
-    Returns
-    -------
-    ndarray
-        Square, of size ``7 + d + filter order``.
-    """
-    t = _period(T)
-    n = _loop_normal(normal, None)
-    k = float(stiffness)
-    A, Bp = plant_matrices(B, k, n)
-    Phi, Gam = discretize(A, Bp, t)
-    As, Bs, Cs, Ds = sensor_chain(sensor, t)
-    ns = As.shape[0]
-    R = np.zeros((1, 6))
-    R[0, 3:] = k * n  # r_j = k nᵀ e_j
-    Kp = np.zeros((3, 6))
-    Kp[:, :3] = -gains.kd * np.eye(3)
-    Kp[:, 3:] = gains.kp * np.eye(3)
-    nc = n.reshape(3, 1)
-    # w_j = Wp p + Wi I + Ws s
-    Wp = Kp + gains.kf * nc @ (Ds @ R)
-    Wi = gains.ki * nc
-    Ws = gains.kf * nc @ Cs
-    N = 7 + ns
-    Acl = np.zeros((N, N))
-    Acl[:6, :6] = Phi + Gam @ Wp
-    Acl[:6, 6:7] = Gam @ Wi
-    Acl[:6, 7:] = Gam @ Ws
-    Acl[6, :6] = t * (Ds @ R)[0]
-    Acl[6, 6] = 1.0
-    Acl[6, 7:] = t * Cs[0]
-    Acl[7:, :6] = Bs @ R
-    Acl[7:, 7:] = As
-    return Acl
-
-
-def sensor_verdict(
-    gains: Gains,
-    bounds: PlantBounds,
-    stiffness: StiffnessLike,
-    T: float,
-    *,
-    sensor: Any = None,
-    n_grid: int = 3,
-    normal: Any = None,
-) -> SampledVerdict:
-    """:func:`sampled_verdict` for :func:`sensor_closed_loop` (isotropic samples).
-
-    Parameters
-    ----------
-    gains : Gains
-        Controller gains.
-    bounds : PlantBounds
-        λ_m, λ_M (kg).
-    stiffness : Environment, (float, float) or float
-        Stiffness range, N/m.
-    T : float
-        Sample period, s.
-    sensor : SensorSpec, optional
-        Filter and delay.
-    n_grid : int
-        Points per axis of the geometric (β, k) grid (>= 2).
-    normal : (3,) array, optional
-        Plane normal.
-
-    Returns
-    -------
-    SampledVerdict
-        ``delay`` is True when the sensor has a delay.
-    """
-    t = _period(T)
-    n = _loop_normal(normal, stiffness)
-    worst = (-1.0, np.eye(3), 0.0)
-    pts = _samples(bounds, stiffness, n, "isotropic", n_grid)
-    for Bm, k in pts:
-        A = sensor_closed_loop(gains, Bm, k, t, sensor=sensor, normal=n)
-        r = float(np.max(np.abs(np.linalg.eigvals(A))))
-        if r > worst[0]:
-            worst = (r, Bm, k)
-    return SampledVerdict(
-        stable=bool(worst[0] < 1.0 - SAMPLED_SPECTRAL_RTOL),
-        spectral_radius=float(worst[0]),
-        worst_B=tuple(tuple(float(v) for v in row) for row in worst[1]),
-        worst_k=float(worst[2]),
-        sample_period=t,
-        delay=bool(sensor is not None and sensor.delay_samples > 0),
-        samples=len(pts),
-    )
-
-
-@dataclass(frozen=True)
-class SensorPeriodConstraint(SamplePeriodConstraint):
-    """:class:`SamplePeriodConstraint` with the problem's force sensor (filter, delay) in the loop.
-
-    Attributes
-    ----------
-    sensor : SensorSpec or None
-        Filter and delay of ``[sensor]`` (None: ideal, the parent's verdict).
-    """
-
-    sensor: Any = None
-
-    @classmethod
-    def from_problem(
-        cls, problem: Problem, bounds: PlantBounds | None = None, *, delay: bool = False
-    ) -> SensorPeriodConstraint:
-        """Build from a problem: its T, environment and ``[sensor]``.
-
-        Parameters
-        ----------
-        problem : Problem
-            Gives T (> 0), the stiffness range, n and the sensor.
-        bounds : PlantBounds, optional
-            Plant bounds; default ``problem.bounds``.
-        delay : bool
-            One-sample delay on the command (as the parent's).
-
-        Returns
-        -------
-        SensorPeriodConstraint
-        """
-        base = SamplePeriodConstraint.from_problem(problem, bounds, delay=delay)
-        sensor = getattr(problem, "sensor", None)
-        return cls(base.sample_period, base.bounds, base.stiffness, base.delay, base.vertices,
-                   base.normal, sensor)
-
-    def verdict(self, gains: Gains) -> SampledVerdict:
-        """The sampled-data verdict at T with the sensor in the loop.
-
-        Parameters
-        ----------
-        gains : Gains
-            Candidate gains.
-
-        Returns
-        -------
-        SampledVerdict
-        """
-        ideal = self.sensor is None or (
-            self.sensor.cutoff_hz is None and self.sensor.delay_samples == 0
-        )
-        if ideal:
-            return super().verdict(gains)
-        return sensor_verdict(gains, self.bounds, self.stiffness, self.sample_period,
-                              sensor=self.sensor, normal=self.normal)
-
-
-__all__ += ["sensor_chain", "sensor_closed_loop", "sensor_verdict", "SensorPeriodConstraint"]
+__all__ += ["sensor_chain", "sensor_closed_loop", "sensor_verdict"]

@@ -15,7 +15,7 @@ that they cannot disagree on them:
    sampled-data loop at T is a design constraint for tuned gains
    (:func:`lyapforce.sampled.tune_sampled`) and a check for given ones
    (:meth:`lyapforce.sampled.SamplePeriodConstraint.verdict`), with the force sensor's filter
-   and delay of ``[sensor]`` in the loop (:class:`lyapforce.sampled.SensorPeriodConstraint`);
+   and delay of ``[sensor]`` in the loop (``from_problem(..., with_sensor=True)``);
    T = 0 is continuous time;
 4. **the envelope requirement**: when ``design.max_force`` or ``design.approach_speed`` is set,
    tuned gains must approach the surface within them (:func:`lyapforce.envelope.meet_requirement`,
@@ -338,9 +338,9 @@ def design(
     constraint = None
     if constrained:
         # The loop at T includes the problem's [sensor] (filter, delay): a constraint too.
-        from .sampled import SensorPeriodConstraint
+        from .sampled import SamplePeriodConstraint
 
-        constraint = SensorPeriodConstraint.from_problem(problem, pb)
+        constraint = SamplePeriodConstraint.from_problem(problem, pb, with_sensor=True)
 
     if chosen is not None:
         chk = check(chosen, pb, rho=problem.design.rho, stiffness=stiffness)

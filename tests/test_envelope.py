@@ -40,7 +40,7 @@ from lyapforce.errors import SpecError
 from lyapforce.linear import closed_loop_matrix, hurwitz_margin
 from lyapforce.robots import PointRobot
 from lyapforce.sampled import (
-    SensorPeriodConstraint,
+    SamplePeriodConstraint,
     discrete_closed_loop,
     sensor_chain,
     sensor_closed_loop,
@@ -219,10 +219,12 @@ def test_sensor_constraint_uses_the_sensor():
     prob = _point_problem(sensor=SensorSpec(cutoff_hz=20.0, delay_samples=2),
                           stiffness=(5e3, 2e4))
     g = Gains(1000.0, 100.0, 2.0, 5.0)
-    plain = SensorPeriodConstraint.from_problem(replace(prob, sensor=SensorSpec()))
-    with_sensor = SensorPeriodConstraint.from_problem(prob)
+    plain = SamplePeriodConstraint.from_problem(replace(prob, sensor=SensorSpec()), with_sensor=True)
+    with_sensor = SamplePeriodConstraint.from_problem(prob, with_sensor=True)
+    without = SamplePeriodConstraint.from_problem(prob)
     assert plain.satisfied(g)
     assert not with_sensor.satisfied(g)
+    assert without.satisfied(g) and without.sensor is None
 
 
 # --------------------------------------------------------------------------- simulations

@@ -12,7 +12,7 @@ import scipy.linalg
 from lyapforce import linear as L
 from lyapforce import sampled as S
 from lyapforce.errors import SpecError
-from lyapforce.spec import Gains, PlantBounds, default_problem, to_dict
+from lyapforce.spec import Gains, PlantBounds, SensorSpec, default_problem, to_dict
 
 BOUNDS = PlantBounds(lambda_max=5.0, phi=2.0, lambda_min=1.0)
 K = (5.0e3, 5.0e4)
@@ -229,3 +229,60 @@ def test_results_are_json_values():
     for r in results:
         d = json.loads(json.dumps(to_dict(r)))
         assert set(d) == set(r.__dataclass_fields__)
+
+
+def _hand_sensor_loop_run(g, B, k, T, sensor, delay, x0, steps):
+    """The digital law (16) with a force sensor, stepped by hand in physical units.
+
+    ``r = k nᵀe``, ``m = C s + D r`` (sensor chain), ``w = −k_D ẋ + k_P e + k_F n m + k_I n I``,
+    ``I⁺ = I + T m``, ``s⁺ = A s + B r``, ``p⁺ = Φ p + Γ w`` (``Γ w_{j−1}`` with a command delay).
+    Returned in the states of :func:`lyapforce.sampled.discrete_closed_loop`: ``σ = I/k`` and the
+    sensor state over k.
+    """
+    A, Bp = S.plant_matrices(B, k, N)
+    Phi, Gam = S.discretize(A, Bp, T)
+    As, Bs, Cs, Ds = S.sensor_chain(sensor, T)
+    ns = As.shape[0]
+    p, I, s = x0[:6].copy(), k * x0[6], k * x0[7:7 + ns].copy()
+    w_prev = x0[7 + ns:].copy() if delay else None
+    out = []
+    for _ in range(steps):
+        out.append(np.concatenate([p, [I / k], s / k] + ([w_prev] if delay else [])))
+        r = k * N @ p[3:]
+        m = float(Cs[0] @ s + Ds[0, 0] * r)
+        w = -g.kd * p[:3] + g.kp * p[3:] + g.kf * N * m + g.ki * N * I
+        p = Phi @ p + Gam @ (w_prev if delay else w)
+        I, s = I + T * m, As @ s + Bs[:, 0] * r
+        if delay:
+            w_prev = w
+    return np.array(out)
+
+
+@pytest.mark.parametrize("delay", [False, True], ids=["no-delay", "command-delay"])
+@pytest.mark.parametrize(
+    "sensor",
+    [None, SensorSpec(cutoff_hz=40.0), SensorSpec(cutoff_hz=80.0, filter_order=2, damping=0.5,
+                                                  delay_samples=2), SensorSpec(delay_samples=3)],
+    ids=["ideal", "order1", "order2-delay2", "delay3"],
+)
+def test_sensor_loop_matrix_steps_like_the_hand_written_law(rng, sensor, delay):
+    # One code path for every sensor and delay: A_cl^j x0 against the law stepped by hand.
+    g = Gains(*rng.uniform([200, 20, 0, 1], [3000, 300, 3, 30]))
+    k, T, beta = 10 ** rng.uniform(3, 5), 10 ** rng.uniform(-4, -3), rng.uniform(1, 10)
+    Acl = S.discrete_closed_loop(g, beta, k, T, delay=delay, sensor=sensor)
+    x0 = rng.normal(size=Acl.shape[0])
+    ref = _hand_sensor_loop_run(g, beta, k, T, sensor, delay, x0, 25)
+    x, worst = x0.copy(), 0.0
+    for j in range(25):
+        worst = max(worst, float(np.max(np.abs(x - ref[j]))) / max(1.0, float(np.max(np.abs(ref[j])))))
+        x = Acl @ x
+    assert worst < 1e-9
+
+
+def test_ideal_sensor_is_exactly_the_plain_loop():
+    for delay in (False, True):
+        plain = S.discrete_closed_loop(GAINS, 3.0, 2e4, 1e-3, delay=delay)
+        ideal = S.discrete_closed_loop(GAINS, 3.0, 2e4, 1e-3, delay=delay, sensor=SensorSpec())
+        assert np.array_equal(plain, ideal)
+    v = S.sampled_verdict(GAINS, BOUNDS, K, 1e-3, sensor=SensorSpec(cutoff_hz=30.0, delay_samples=1))
+    assert v.sensor is not None and v.samples == S.sampled_verdict(GAINS, BOUNDS, K, 1e-3).samples
