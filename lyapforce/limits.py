@@ -124,6 +124,15 @@ def _steps(duration: float, step: float) -> int:
     return int(n) if math.isfinite(n) and n < 1e300 else 10**300
 
 
+def _refuse_above_cap(over: bool, field: str, message: str, command: str = "simulate") -> None:
+    """The one override rule: work over a cap is refused unless :func:`allow_large_work` is active.
+
+    The message ends with how to override it for ``command`` (:data:`OVERRIDE_HINT`).
+    """
+    if over and not large_work_allowed():
+        raise WorkLimitError(field, f"{message}, or {OVERRIDE_HINT.replace('simulate', command)}.")
+
+
 def check_simulation(duration: float, step: float, *, field: str = "simulation") -> WorkEstimate:
     """Estimate one simulation and refuse it above :data:`MAX_SIMULATION_STEPS`.
 
@@ -147,13 +156,12 @@ def check_simulation(duration: float, step: float, *, field: str = "simulation")
     """
     steps = _steps(duration, step)
     est = WorkEstimate(steps, 1, steps * BYTES_PER_SAMPLE, steps / STEPS_PER_SECOND)
-    if steps > MAX_SIMULATION_STEPS and not large_work_allowed():
-        raise WorkLimitError(
-            field,
-            f"a run of {duration:g} s with a step of {step:g} s is {est.describe()}; the cap is "
-            f"{MAX_SIMULATION_STEPS:.3g} steps. Shorten the duration or lengthen the sample period, "
-            f"or {OVERRIDE_HINT}.",
-        )
+    _refuse_above_cap(
+        steps > MAX_SIMULATION_STEPS,
+        field,
+        f"a run of {duration:g} s with a step of {step:g} s is {est.describe()}; the cap is "
+        f"{MAX_SIMULATION_STEPS:.3g} steps. Shorten the duration or lengthen the sample period",
+    )
     return est
 
 
@@ -203,15 +211,14 @@ def check_campaign(runs: int, steps_per_run: int, *, field: str = "--runs") -> W
     """
     total = int(runs) * int(steps_per_run)
     est = WorkEstimate(total, int(runs), 0.0, total / STEPS_PER_SECOND)
-    if large_work_allowed():
-        return est
-    if runs > MAX_CAMPAIGN_RUNS or total > MAX_CAMPAIGN_STEPS:
-        raise WorkLimitError(
-            field,
-            f"{runs:.3g} runs of {steps_per_run:.3g} steps each are {est.describe()}; the caps are "
-            f"{MAX_CAMPAIGN_RUNS:.3g} runs and {MAX_CAMPAIGN_STEPS:.3g} steps. Use fewer runs or shorter "
-            f"ones, or {OVERRIDE_HINT.replace('simulate', 'campaign')}.",
-        )
+    _refuse_above_cap(
+        runs > MAX_CAMPAIGN_RUNS or total > MAX_CAMPAIGN_STEPS,
+        field,
+        f"{runs:.3g} runs of {steps_per_run:.3g} steps each are {est.describe()}; the caps are "
+        f"{MAX_CAMPAIGN_RUNS:.3g} runs and {MAX_CAMPAIGN_STEPS:.3g} steps. Use fewer runs or shorter "
+        "ones",
+        "campaign",
+    )
     return est
 
 
@@ -241,10 +248,11 @@ def check_samples(samples: int, *, field: str = "--samples") -> WorkEstimate:
         Above the cap, unless :func:`allow_large_work` is active.
     """
     est = WorkEstimate(int(samples), 0, 0.0, samples * SECONDS_PER_BOUND_SAMPLE)
-    if samples > MAX_BOUND_SAMPLES and not large_work_allowed():
-        raise WorkLimitError(
-            field,
-            f"{samples:.3g} sample points take about {_duration(est.seconds)} on one core; the cap is "
-            f"{MAX_BOUND_SAMPLES:.3g}. Use fewer, or {OVERRIDE_HINT.replace('simulate', 'bounds')}.",
-        )
+    _refuse_above_cap(
+        samples > MAX_BOUND_SAMPLES,
+        field,
+        f"{samples:.3g} sample points take about {_duration(est.seconds)} on one core; the cap is "
+        f"{MAX_BOUND_SAMPLES:.3g}. Use fewer",
+        "bounds",
+    )
     return est
