@@ -54,8 +54,8 @@ from typing import Any
 import numpy as np
 
 from ._scan import first_loss
+from .closedloop import inertia_range, stiffness_range
 from .errors import SpecError
-from .linear import inertia_range
 from .sampled import discretize, plant_matrices, sampled_verdict, sensor_chain
 from .spec import ControllerSpec, Gains, PlantBounds, Problem, SensorSpec, to_dict
 from .tolerances import SAMPLED_BISECTION_RTOL
@@ -748,6 +748,21 @@ def _setpoint_depth(problem: Problem) -> float:
     return float(env.n @ (np.asarray(problem.task.position) - env.x0))
 
 
+def _approach_loop(problem: Problem) -> dict[str, Any]:
+    """The loop and task keywords of :func:`approach_runs` for a problem.
+
+    T, or :data:`CONTINUOUS_APPROACH_PERIOD` with an ideal sensor standing in for a
+    continuous-time controller (T = 0); the task's force and set-point depth; the start offset
+    and settling time of ``[simulation]``; ``[sensor]`` and ``[controller]``.
+    """
+    T = float(problem.simulation.sample_period)
+    return dict(T=T if T > 0 else CONTINUOUS_APPROACH_PERIOD, f_dn=float(problem.task.force),
+                setpoint_depth=_setpoint_depth(problem),
+                start_offset=float(problem.simulation.start_offset),
+                settle=float(problem.simulation.duration), sensor=problem.sensor if T > 0 else None,
+                controller=problem.controller)
+
+
 # --------------------------------------------------------------------------- the figure's data
 @dataclass(frozen=True, eq=False)
 class ImpactMap:
@@ -999,8 +1014,7 @@ def envelope(
     g = d.gains
     pb = d.plant
     lam_min, lam_max, assumed = inertia_range(pb)
-    env = problem.environment
-    krange = (float(env.stiffness_min), float(env.stiffness_max))
+    krange = tuple(stiffness_range(problem.environment))
     T = float(problem.simulation.sample_period)
     sensor = problem.sensor
     cs = problem.controller
@@ -1011,24 +1025,18 @@ def envelope(
     notes.append("Controller: " + cs.free_space_note(float(problem.task.force)))
     kc = k_max_continuous(g, pb)
     ks = k_max_sampled(g, pb, T, sensor=sensor)
-    Ta = T if T > 0 else CONTINUOUS_APPROACH_PERIOD
+    run = _approach_loop(problem)
     if T <= 0:
         notes.append(f"continuous-time controller: the approach is analysed with a "
-                     f"{Ta * 1e3:g} ms digital loop standing in for it, and not confirmed by "
+                     f"{run['T'] * 1e3:g} ms digital loop standing in for it, and not confirmed by "
                      "nonlinear simulation.")
-    f_dn = float(problem.task.force)
-    depth = _setpoint_depth(problem)
-    settle = float(problem.simulation.duration)
-    d0 = float(problem.simulation.start_offset)
-    if d0 <= 0:
+    if run["start_offset"] <= 0:
         raise SpecError("simulation.start_offset", "the envelope's approach starts off the "
                         "surface: give a start offset > 0 m.")
-    approach = approach_speed_max(
-        g, pb, krange, T=Ta, f_dn=f_dn, setpoint_depth=depth, start_offset=d0, settle=settle,
-        sensor=sensor if T > 0 else None, controller=cs, max_force=problem.design.max_force,
-    )
+    approach = approach_speed_max(g, pb, krange, **run, max_force=problem.design.max_force)
     if problem.design.max_force is None:
         notes.append("design.max_force is not set: only a loss of contact limits the approach.")
+    f_dn, depth = run["f_dn"], run["setpoint_depth"]
     i_eq = max(abs(g.kp * (f_dn / k - depth) / g.ki) for k in krange)
     if cs.integral == "clamped" and cs.integral_limit is not None and cs.integral_limit <= i_eq:
         notes.append(
@@ -1044,9 +1052,8 @@ def envelope(
                      "(see checks).")
     imap = None
     if figure:
-        imap = impact_map(g, lam_max, T=Ta, f_dn=f_dn, setpoint_depth=depth, start_offset=d0,
-                          settle=min(settle, 2.0), sensor=sensor if T > 0 else None,
-                          controller=cs, k_stable=ks.k_max)
+        imap = impact_map(g, lam_max, **{**run, "settle": min(run["settle"], 2.0)},
+                          k_stable=ks.k_max)
     return Envelope(g, lam_min, lam_max, krange, T, sensor, cs, kc, ks, approach, checks, imap,
                     float(i_eq), tuple(notes), getattr(d, "envelope_requirement", None))
 
@@ -1100,17 +1107,12 @@ def requirement_speed(problem: Problem) -> float | None:
 
 
 def _approach_of(problem: Problem, gains: Gains, plant: PlantBounds) -> ApproachLimit:
-    T = float(problem.simulation.sample_period)
-    env = problem.environment
     v_req = requirement_speed(problem)
     hi = SPEED_RANGE[1] if v_req is None else max(v_req, SPEED_RANGE[0] * 1.01)
     return approach_speed_max(
-        gains, plant, (float(env.stiffness_min), float(env.stiffness_max)),
-        T=T if T > 0 else CONTINUOUS_APPROACH_PERIOD, f_dn=float(problem.task.force),
-        setpoint_depth=_setpoint_depth(problem), start_offset=float(problem.simulation.start_offset),
-        settle=float(problem.simulation.duration), sensor=problem.sensor if T > 0 else None,
-        controller=problem.controller, max_force=problem.design.max_force,
-        speeds=(min(SPEED_RANGE[0], hi / 1.01), hi), n_scan=8, n_refine=4, rounds=1,
+        gains, plant, tuple(stiffness_range(problem.environment)), **_approach_loop(problem),
+        max_force=problem.design.max_force, speeds=(min(SPEED_RANGE[0], hi / 1.01), hi),
+        n_scan=8, n_refine=4, rounds=1,
     )
 
 
