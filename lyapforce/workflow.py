@@ -231,7 +231,10 @@ def _proven_problem_bounds(problem: Problem, show_progress: bool | None) -> Prob
     # The sampled estimate (shared with simulation_branch) guides the proof and is shown beside it.
     sampled = plant_bounds_for(problem, show_progress=show_progress)
     proof = proven_bounds(load_robot(spec), ws, x_inf=ends[0], sampled=sampled)
-    result = BoundsResult(
+    # The sampled result (its sample counts and the locations of its extremes) with the proven
+    # values, kind and notes in place of the sampled ones.
+    result = replace(
+        sampled,
         lambda_min=proof.lambda_min,
         lambda_max=proof.lambda_max,
         phi=proof.phi,
@@ -239,14 +242,8 @@ def _proven_problem_bounds(problem: Problem, show_progress: bool | None) -> Prob
         kind=BoundsKind.PROVEN,
         robot=proof.robot,
         workspace=ws,
-        samples=sampled.samples,
-        evaluations=sampled.evaluations,
-        refined=sampled.refined,
-        lambda_min_at=sampled.lambda_min_at,
-        lambda_max_at=sampled.lambda_max_at,
-        phi_at=sampled.phi_at,
-        sigma_min_J_at=sampled.sigma_min_J_at,
-        unreachable_branches=sampled.unreachable_branches,
+        safety_factor=1.0,
+        branches=(),
         notes=(
             f"proven over the box on branch {proof.branch} ({proof.boxes} boxes, {proof.seconds:.1f} s; "
             f"gaps to the sampled values: λ_m {100 * proof.gap_lambda_min:.2f} %, "
