@@ -1432,9 +1432,7 @@ def repair(
     solver_options : dict, optional
         Extra solver settings (see :func:`tune`).
     backend : str, optional
-        How the SDPs are solved: ``"direct"`` (Clarabel given the conic data itself; the
-        default for Clarabel) or ``"cvxpy"`` (through cvxpy: the reference path, and the only
-        one for SCS). Both give the same design within the tolerances stated in the tests.
+        ``"direct"`` or ``"cvxpy"``: how the SDPs are solved (see :func:`tune`).
 
     Returns
     -------
