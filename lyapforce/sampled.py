@@ -322,11 +322,12 @@ def _loop(gains: Gains, B: Any, stiffness: float, n: np.ndarray) -> tuple[Any, .
 
 
 def _closed_loop_at(
-    loop: tuple[Any, ...], t: float, delay: bool, sensor: Any = None
+    loop: tuple[Any, ...], t: float, delay: bool, chain: tuple[np.ndarray, ...]
 ) -> np.ndarray:
     """``A_cl`` (module docstring) from :func:`_loop` at period ``t`` (s, already checked).
 
-    With a force sensor (:func:`sensor_chain`, state ``s``) the controller sees the measured
+    ``chain`` is :func:`sensor_chain` at ``t`` (the sensor state ``s``; for an ideal sensor,
+    no state and ``D = 1``). With a force sensor the controller sees the measured
     normal error ``μ = C s + D c_e p`` instead of ``c_e p = nᵀe`` (the normal force error
     over k): ``w = K_p p + K_σ σ + G_f (μ − c_e p)``, ``σ⁺ = σ + t μ``,
     ``s⁺ = A_s s + B_s c_e p``. An ideal sensor (no state, ``D = 1``) gives the loop of the
@@ -337,22 +338,27 @@ def _closed_loop_at(
         Phi, Gam = _zoh_at(terms, t)
     else:
         Phi, Gam = discretize(A, Bp, t)
-    As, Bs, Cs, Ds = sensor_chain(sensor, t)
-    ns = As.shape[0]
+    As, Bs, Cs, Ds = chain
+    ns, d = As.shape[0], float(Ds[0, 0])
     m = 7 + ns  # (p, σ, s)
-    W = np.hstack([Kp + Gf @ ((Ds - 1.0) @ ce), Ks, Gf @ Cs])  # w = W (p, σ, s)
+    W = np.empty((3, m))  # w = W (p, σ, s)
+    W[:, :6] = Kp if d == 1.0 else Kp + (d - 1.0) * Gf @ ce  # the (D − 1) term is 0 at D = 1
+    W[:, 6:7] = Ks
+    W[:, 7:] = Gf @ Cs
     Acl = np.zeros((m + 3, m + 3) if delay else (m, m))
-    Acl[:6, :6] = Phi
     if delay:
+        Acl[:6, :6] = Phi
         Acl[:6, m:] = Gam
         Acl[m:, :m] = W
     else:
-        Acl[:6, :m] += Gam @ W
-    Acl[6, :6] = t * (Ds @ ce)[0]
+        Acl[:6, :m] = Gam @ W
+        Acl[:6, :6] += Phi
+    Acl[6, :6] = (t * d) * ce[0]
     Acl[6, 6] = 1.0
     Acl[6, 7:m] = t * Cs[0]
-    Acl[7:m, :6] = Bs @ ce
-    Acl[7:m, 7:m] = As
+    if ns:
+        Acl[7:m, :6] = Bs @ ce
+        Acl[7:m, 7:m] = As
     return Acl
 
 
@@ -397,7 +403,7 @@ def discrete_closed_loop(
     """
     t = _period(T)
     n = unit_normal(normal)
-    return _closed_loop_at(_loop(gains, B, stiffness, n), t, bool(delay), sensor)
+    return _closed_loop_at(_loop(gains, B, stiffness, n), t, bool(delay), sensor_chain(sensor, t))
 
 
 def spectral_radius(
@@ -508,8 +514,9 @@ def _verdict_over(
 ) -> SampledVerdict:
     """:func:`sampled_verdict` at period ``t`` from the vertices' :func:`_loop` parts."""
     worst = (-1.0, np.eye(3), 0.0)
+    chain = sensor_chain(sensor, t)
     for loop, (B, k) in zip(loops, pts, strict=True):
-        r = float(np.max(np.abs(np.linalg.eigvals(_closed_loop_at(loop, t, delay, sensor)))))
+        r = float(np.max(np.abs(np.linalg.eigvals(_closed_loop_at(loop, t, delay, chain)))))
         if not np.isfinite(r):
             r = math.inf  # a non-finite radius is unstable, never skipped as "not larger"
         if r > worst[0]:
