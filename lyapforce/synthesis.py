@@ -1466,22 +1466,8 @@ def repair(
     robust_before = check(g0, _scaled(bounds, gam), stiffness=kpair) if gam > 1 else before
     nominal_at = check(g0, bounds, rho=robust_before.rho, stiffness=kpair) if gam > 1 else before
     if before.certified and robust_before.certified and nominal_at.certified and limits.contains(g0):
-        changes = tuple(GainChange(n, getattr(g0, n), getattr(g0, n), 0.0, False) for n in GAIN_NAMES)
-        return RepairResult(
-            certified=True,
-            original=g0,
-            gains=g0,
-            rho=nominal_at.rho,
-            distance=0.0,
-            norm=norm,
-            changes=changes,
-            check=nominal_at,
-            original_check=before,
-            robustness_required=gam,
-            stats=_stats(cnt, t0),
-            inaccurate=False,
-            note="already certified; nothing changed",
-        )
+        return _repair_result(g0, g0, nominal_at, before, norm, gam, _stats(cnt, t0), False,
+                              "already certified; nothing changed")
     d = _design(bounds, limits, gam, center=g0.as_array())
     g0v = np.array([g0.kp, g0.kd, 1.0 + g0.kf, g0.ki])
     rel_b = -np.ones(4)
@@ -1549,6 +1535,21 @@ def repair(
             SolverInaccurateWarning,
             stacklevel=2,
         )
+    return _repair_result(g0, g1, res, before, norm, gam, _stats(cnt, t0), inaccurate, "")
+
+
+def _repair_result(
+    g0: Gains,
+    g1: Gains,
+    chk: CheckResult,
+    before: CheckResult,
+    norm: str,
+    gam: float,
+    stats: SolveStats,
+    inaccurate: bool,
+    note: str,
+) -> RepairResult:
+    """The :class:`RepairResult` of moving ``g0`` to the certified ``g1`` (``chk`` at its ρ)."""
     r = relative_changes(g0, g1)
     changes = tuple(
         GainChange(n, getattr(g0, n), getattr(g1, n), float(ri), bool(getattr(g1, n) != getattr(g0, n)))
@@ -1558,14 +1559,14 @@ def repair(
         certified=True,
         original=g0,
         gains=g1,
-        rho=rho_best,
+        rho=chk.rho,
         distance=_norm(r, norm),
         norm=norm,
         changes=changes,
-        check=res,
+        check=chk,
         original_check=before,
         robustness_required=gam,
-        stats=_stats(cnt, t0),
+        stats=stats,
         inaccurate=inaccurate,
-        note="",
+        note=note,
     )
