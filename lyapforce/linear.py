@@ -147,11 +147,15 @@ def characteristic_polynomials(
         Coefficients, highest power first: ``[β, k_D, k_P + k'_F k, k_I k]`` and
         ``[β, k_D, k_P]``. ``det(sI - F_0) = normal(s) · tangential(s)² / β³``.
     """
-    k = float(stiffness)
     b = float(beta)
-    normal = np.array([b, gains.kd, gains.kp + (1.0 + gains.kf) * k, gains.ki * k])
+    normal = np.array(_normal_channel(gains.kp, gains.kd, gains.kf, gains.ki, b, float(stiffness)))
     tangential = np.array([b, gains.kd, gains.kp])
     return normal, tangential
+
+
+def _normal_channel(kp: Any, kd: Any, kf: Any, ki: Any, beta: Any, k: Any) -> tuple[Any, ...]:
+    """Coefficients ``(β, k_D, k_P + k'_F k, k_I k)`` of the normal channel (vectorised)."""
+    return beta, kd, kp + (1.0 + kf) * k, ki * k
 
 
 def hurwitz_margin(kp: Any, kd: Any, kf: Any, ki: Any, beta: Any, stiffness: Any) -> np.ndarray:
@@ -178,8 +182,8 @@ def hurwitz_margin(kp: Any, kd: Any, kf: Any, ki: Any, beta: Any, stiffness: Any
     kp, kd, kf, ki, beta, k = np.broadcast_arrays(
         *(np.asarray(v, dtype=float) for v in (kp, kd, kf, ki, beta, stiffness))
     )
-    a1 = kd * (kp + (1.0 + kf) * k)
-    return (a1 - beta * ki * k) / a1
+    a0, a1, a2, a3 = _normal_channel(kp, kd, kf, ki, beta, k)
+    return (a1 * a2 - a0 * a3) / (a1 * a2)
 
 
 def routh_hurwitz_stable(gains: Gains, beta: float, stiffness: float) -> bool:
@@ -203,7 +207,7 @@ def routh_hurwitz_stable(gains: Gains, beta: float, stiffness: float) -> bool:
     normal, tangential = characteristic_polynomials(gains, beta, stiffness)
     if np.any(normal <= 0) or np.any(tangential <= 0):
         return False
-    return bool(normal[1] * normal[2] > normal[0] * normal[3])
+    return bool(hurwitz_margin(gains.kp, gains.kd, gains.kf, gains.ki, beta, stiffness) > 0.0)
 
 
 def isotropic_stable(
