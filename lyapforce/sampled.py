@@ -29,6 +29,10 @@ is exactly (27). The plant is discretised exactly, ``Φ = e^{A_p T}``,
 * one-sample delay, state ``(p, σ, w_{j-1})`` (10):
   ``A_cl = [[Φ, 0, Γ], [T c_e, 1, 0], [K_p, K_σ, 0]]``.
 
+With the force sensor of ``[sensor]`` (:func:`sensor_chain`: low-pass filter and transport
+delay) the force feedback and the force integral use the measured force instead, and the
+sensor's states follow σ (``discrete_closed_loop(..., sensor=)``; either delay case).
+
 The loop is stable iff the spectral radius of ``A_cl`` is below 1. The verdict is taken
 over the inertia/stiffness vertices and an isotropic grid (spectral radius is not convex in
 the parameters, so the grid densifies the check; it is not a proof for the interior).
