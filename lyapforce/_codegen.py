@@ -9,6 +9,10 @@ generates from a fresh :func:`lyapforce.symbolic.derive`. The generated module h
   of one lambdified form, printed by sympy's ``NumPyPrinter`` exactly as ``sympy.lambdify``
   prints it (common subexpressions eliminated as with ``cse=True``, except for the affine
   parts of :func:`affine_parts`, which the synthesis always lambdified without);
+* ``LAWS``: ``key -> (name, parameters, function)``, the control laws the simulation runs
+  (:data:`LAW_TABLE`), each a plain function of floats and sequences of floats (no numpy, no
+  sympy; numba compiles the same function for the compiled core), and ``LAWS_HASH``, the
+  SHA-256 of their source;
 * ``REPORT``: :func:`report_of` of the derivation (the document of ``derive --json`` and the
   LaTeX strings of ``derive --latex``), every verdict as the derivation computed it.
 
@@ -19,6 +23,7 @@ be used (:func:`lyapforce._forms.shipped_status`) and the derivation runs in pro
 from __future__ import annotations
 
 import functools
+import hashlib
 import os
 import pprint
 import sys
@@ -31,12 +36,25 @@ from sympy.printing.numpy import NumPyPrinter
 
 from . import _forms
 from ._forms import NumericForm, NumericForms
-from .symbolic import SYMBOLS, Derivation, DerivationError, _argument_table, derive
+from .symbolic import SYMBOLS, Derivation, DerivationError, _argument_table, _make_symbols, derive
 
 __all__ = [
-    "AFFINE_GAINS", "affine_parts", "form_table", "derived_forms", "report_of", "module_source", "write_module",
-    "main",
+    "AFFINE_GAINS", "LAW_TABLE", "affine_parts", "form_table", "derived_forms", "law_sources", "laws_hash",
+    "derived_laws", "report_of", "module_source", "write_module", "main",
 ]
+
+#: The control laws generated for the simulation: key -> (derivation object, what it is,
+#: parameters in call order). A scalar parameter is a float; ``x``, ``xdot``, ``x_d``, ``f_d``
+#: (the force set point), ``f`` (the measured force), ``w`` (the force integral), ``g_Q``,
+#: ``b_Q`` (``C_Q q̇ + g_Q``) and ``Jdot_qd`` (``J̇ q̇``) are sequences of 3 floats, read as
+#: ``x[i]``; ``J`` and ``B_Q`` are 3x3, read as ``J[i][j]`` (a numpy array or nested lists).
+#: Each function returns the joint torque as a tuple of 3 floats.
+LAW_TABLE: dict[str, tuple[str, str, tuple[str, ...]]] = {
+    "paper": ("tau_16", "joint torque of the law (16), J^T (u - g) + g_Q",
+              ("kp", "kd", "kf", "ki", "x", "xdot", "x_d", "f_d", "f", "w", "J", "g_Q")),
+    "full": ("tau_9", "joint torque of full compensation (9) with the input (11)",
+             ("kp", "kd", "kf", "ki", "m_d", "x", "xdot", "x_d", "f_d", "f", "w", "J", "B_Q", "b_Q", "Jdot_qd")),
+}
 
 #: The gains in which the blocks are affine, in the order of the parts ``c_0, c_kp, c_kd,
 #: c_kf, c_ki`` of :func:`affine_parts`.
@@ -187,6 +205,15 @@ class _ArgPrinter(NumPyPrinter):
         return name if name is not None else super()._print_Symbol(expr)
 
 
+class _LawPrinter(_ArgPrinter):
+    """The laws' printer: ``1/(b)`` for ``b**-1`` (a float power is slower, in Python and numba)."""
+
+    def _print_Pow(self, expr: sp.Pow, rational: bool = False) -> str:
+        if expr.exp == -1:
+            return f"1/({self._print(expr.base)})"
+        return super()._print_Pow(expr, rational=rational)
+
+
 def _cse(key: str) -> bool:
     return not key.startswith(_NO_CSE_PREFIXES)
 
@@ -203,6 +230,87 @@ def _function_source(fname: str, syms: list[sp.Symbol], entries: list[Any], *, c
         lines.append(f"    {printer.doprint(s_)} = {printer.doprint(e)}")
     lines.append(f"    return [{', '.join(printer.doprint(e) for e in reduced)}]")
     return "\n".join(lines) + "\n"
+
+
+def _law_parameters() -> dict[str, Any]:
+    """Parameter name of :data:`LAW_TABLE` -> its symbol (scalar) or symbol matrix."""
+    S = _make_symbols()
+    names = ("x", "xdot", "x_d", "f_d", "f", "w", "J", "B_Q", "b_Q", "g_Q", "Jdot_qd", "m_d")
+    return {**SYMBOLS, **{name: getattr(S, name) for name in names}}
+
+
+def law_sources(d: Derivation) -> list[tuple[str, str, tuple[str, ...], str, str]]:
+    """The source of each control law of :data:`LAW_TABLE`, generated from the derivation.
+
+    Parameters
+    ----------
+    d : Derivation
+        The derivation (its objects ``"tau_16"``, ``"tau_9"``).
+
+    Returns
+    -------
+    list of (key, name, parameters, function name, source)
+        In the order of :data:`LAW_TABLE`; each source defines ``law_<key>`` with common
+        subexpressions eliminated, returning a tuple of floats.
+
+    Raises
+    ------
+    DerivationError
+        If a law holds a symbol that is not one of its parameters.
+    """
+    table = _law_parameters()
+    out = []
+    for key, (obj, name, params) in LAW_TABLE.items():
+        expr = sp.Matrix(d.objects[obj])
+        names: dict[sp.Symbol, str] = {}
+        for p in params:
+            m = table[p]
+            if isinstance(m, sp.MatrixBase):
+                for i in range(m.rows):
+                    for j in range(m.cols):
+                        names[m[i, j]] = f"{p}[{i}][{j}]" if m.cols > 1 else f"{p}[{i}]"
+            else:
+                names[m] = p
+        unknown = expr.free_symbols - set(names)
+        if unknown:
+            raise DerivationError(f"law {key}: symbols {sorted(map(str, unknown))} are not among its parameters {params}")
+        fname = f"law_{key}"
+        cses, reduced = sp.cse(list(expr), list=False, symbols=sp.numbered_symbols("t"))
+        printer = _LawPrinter(names)
+        lines = [f"def {fname}({', '.join(params)}):", f'    """The {name} (generated)."""']
+        lines += [f"    {printer.doprint(s_)} = {printer.doprint(e)}" for s_, e in cses]
+        lines.append(f"    return ({', '.join(printer.doprint(e) for e in reduced)})")
+        out.append((key, name, params, fname, "\n".join(lines) + "\n"))
+    return out
+
+
+def laws_hash(sources: list[tuple[str, str, tuple[str, ...], str, str]]) -> str:
+    """SHA-256 (hex) of the laws' generated source (what the compiled core's cache is keyed on).
+
+    Parameters
+    ----------
+    sources : list
+        :func:`law_sources`.
+    """
+    return hashlib.sha256("".join(src for *_, src in sources).encode("utf-8")).hexdigest()
+
+
+@functools.lru_cache(maxsize=1)
+def derived_laws() -> tuple[dict[str, tuple[str, tuple[str, ...], Any]], str]:
+    """The laws of a fresh :func:`lyapforce.symbolic.derive`, compiled from their generated source.
+
+    Returns
+    -------
+    (dict, str)
+        ``key -> (name, parameters, function)`` as the shipped ``LAWS``, and :func:`laws_hash`.
+    """
+    sources = law_sources(derive())
+    namespace: dict[str, Any] = {}
+    laws = {}
+    for key, name, params, fname, src in sources:
+        exec(compile(src, f"<lyapforce law {key}>", "exec"), namespace)  # noqa: S102 - our generated source
+        laws[key] = (name, params, namespace[fname])
+    return laws, laws_hash(sources)
 
 
 def report_of(d: Derivation) -> dict[str, Any]:
@@ -272,6 +380,12 @@ def module_source(d: Derivation | None = None, *, package: Path | None = None) -
         parts += ["", f"# {key}", _function_source(fname, syms, entries, cse=_cse(key))]
         table.append(f"    {key!r}: ({name!r}, {kind!r}, {where!r}, {shape!r}, {fname}),")
     parts += ["", "FORMS = {", *table, "}", ""]
+    laws = law_sources(d)
+    for key, *_, src in laws:
+        parts += ["", f"# law {key}", src]
+    parts += ["", "LAWS = {"]
+    parts += [f"    {key!r}: ({name!r}, {params!r}, {fname})," for key, name, params, fname, _ in laws]
+    parts += ["}", f"LAWS_HASH = {laws_hash(laws)!r}", ""]
     parts += ["REPORT = " + pprint.pformat(report_of(d), width=120, sort_dicts=False), ""]
     body = "\n".join(parts)
     return _forms.header_line(body) + body

@@ -43,6 +43,8 @@ __all__ = [
     "SCALAR_ARGUMENTS",
     "NumericForm",
     "NumericForms",
+    "ControlLaws",
+    "control_laws",
     "ShippedStatus",
     "numeric_forms",
     "derivation_report",
@@ -449,6 +451,67 @@ def shipped_forms(mod: Any) -> NumericForms:
 
 def _identity(fn: Callable[..., Any]) -> Callable[..., Any]:
     return fn
+
+
+@dataclass(frozen=True)
+class ControlLaws:
+    """The control laws the simulation runs, generated from the derivation (plain functions).
+
+    Both loops of :mod:`lyapforce.simulate` call these functions, and the compiled core
+    (:mod:`lyapforce._fastsim`) compiles the very same functions with numba: the laws are
+    written once, by :mod:`lyapforce._codegen` from :func:`lyapforce.symbolic.derive`.
+
+    Attributes
+    ----------
+    paper : callable
+        ``paper(kp, kd, kf, ki, x, xdot, x_d, f_d, f, w, J, g_Q) -> tau``: the joint torque
+        ``J^T (u - g) + g_Q`` of the law (16) (``J^T g = g_Q``, (3c)), with ``f`` the measured
+        force and ``w`` the force integral ``∫(f_d − f)``.
+    full : callable
+        ``full(kp, kd, kf, ki, m_d, x, xdot, x_d, f_d, f, w, J, B_Q, b_Q, Jdot_qd) -> tau``: the
+        joint torque ``B_Q J^-1 (ũ/m_d − J̇ q̇) + b_Q + J^T f`` of full compensation (9) with the
+        input ũ of (11), ``b_Q = C_Q q̇ + g_Q``.
+    parameters : dict of str to tuple of str
+        ``"paper"``, ``"full"`` -> the parameter names in call order (see
+        :data:`lyapforce._codegen.LAW_TABLE`: vectors are sequences of 3 floats, ``J`` and
+        ``B_Q`` 3x3, read as ``J[i][j]``). Each function returns a tuple of 3 floats, N m.
+    source_hash : str
+        SHA-256 of the laws' generated source.
+    source : str
+        ``"shipped"`` or ``"derived"`` (as :attr:`NumericForms.source`).
+    """
+
+    paper: Callable[..., tuple[float, float, float]]
+    full: Callable[..., tuple[float, float, float]]
+    parameters: dict[str, tuple[str, ...]]
+    source_hash: str
+    source: str = "derived"
+
+
+@functools.lru_cache(maxsize=1)
+def control_laws() -> ControlLaws:
+    """The control laws (16) and (9)+(11) as plain functions (see :class:`ControlLaws`).
+
+    From the shipped module when :func:`shipped_status` allows it (no sympy), otherwise
+    generated from a fresh derivation in this process.
+
+    Returns
+    -------
+    ControlLaws
+        Cached.
+    """
+    status, mod = _load()
+    if status.usable and mod is not None:
+        laws, digest, source = mod.LAWS, mod.LAWS_HASH, "shipped"
+    else:
+        from ._codegen import derived_laws
+
+        (laws, digest), source = derived_laws(), "derived"
+    return ControlLaws(
+        paper=laws["paper"][2], full=laws["full"][2],
+        parameters={key: tuple(params) for key, (_, params, _) in laws.items()},
+        source_hash=digest, source=source,
+    )
 
 
 def derivation_report(*, rebuild: bool = False) -> dict[str, Any]:

@@ -787,31 +787,39 @@ Law = Callable[[Array, Array, Array, Array, Array, Array, Array], Array]
 
 
 def _make_law(robot: Robot, controller: str, gains: Gains, f_d: Array, m_d: float | None) -> Law:
+    """The law of ``controller`` as a function of one sample's measurements, returning the torque.
+
+    The torque itself is the derivation's (:func:`lyapforce._forms.control_laws`, generated from
+    :mod:`lyapforce.symbolic`; the compiled core runs the same functions): here the robot only
+    supplies ``J``, ``g_Q`` (and for full compensation ``B_Q``, ``C_Q q̇ + g_Q``, ``J̇ q̇``).
+    """
+    from ._forms import control_laws
+
+    laws = control_laws()
     kp, kd, kf, ki = gains.kp, gains.kd, gains.kf, gains.ki
     gravity = robot.gravity
+    fd = [float(v) for v in f_d]
     if controller == "paper":
-        ff = (1.0 + kf) * f_d  # f_d + k_F f_d
+        law_16 = laws.paper
 
         def paper(q: Array, qd: Array, x: Array, J: Array, xdot: Array, f: Array, integral: Array,
                   x_d: Array) -> Array:
-            # (16) without g(x): u - g = -k_D xdot + k_P (x_d - x) + f_d + k_F (f_d - f) + k_I int
-            # tau = J^T (u - g) + g_Q, since J^T g(x) = g_Q(q) by (3c).
-            v = kp * (x_d - x) - kd * xdot + ff - kf * f + ki * integral
-            return J.T @ v + gravity(q)
+            # (16) through tau = J^T (u - g) + g_Q (3c)-(3d); Python floats, not numpy scalars
+            return np.array(law_16(kp, kd, kf, ki, x.tolist(), xdot.tolist(), x_d.tolist(), fd,
+                                   f.tolist(), integral.tolist(), J.tolist(), gravity(q).tolist()))
 
         return paper
 
     mass, coriolis, jdot = robot.mass_matrix, robot.coriolis_matrix, robot.jacobian_dot
-    inv_md = 1.0 / float(m_d)  # type: ignore[arg-type]
+    law_9, md = laws.full, float(m_d)  # type: ignore[arg-type]
 
     def full(q: Array, qd: Array, x: Array, J: Array, xdot: Array, f: Array, integral: Array,
              x_d: Array) -> Array:
-        # (11): u~ = -k_D xdot + k_P (x_d - x) + k_F (f_d - f) + k_I int (f_d - f)
-        ut = kp * (x_d - x) - kd * xdot + kf * (f_d - f) + ki * integral
-        # (9) in joint space: xddot = u~/m_d  <=>  qddot = J^{-1}(u~/m_d - Jdot qdot),
-        # tau = B_Q qddot + C_Q qdot + g_Q + J^T f.
-        qdd = np.linalg.solve(J, inv_md * ut - jdot(q, qd) @ qd)
-        return mass(q) @ qdd + coriolis(q, qd) @ qd + gravity(q) + J.T @ f
+        # (9) with the input (11) in joint space: B_Q J^-1 (u~/m_d - Jdot qdot) + C_Q qdot + g_Q + J^T f
+        bias = coriolis(q, qd) @ qd + gravity(q)
+        return np.array(law_9(kp, kd, kf, ki, md, x.tolist(), xdot.tolist(), x_d.tolist(), fd,
+                              f.tolist(), integral.tolist(), J.tolist(), mass(q).tolist(),
+                              bias.tolist(), (jdot(q, qd) @ qd).tolist()))
 
     return full
 

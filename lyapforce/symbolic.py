@@ -154,6 +154,14 @@ def _make_symbols() -> SimpleNamespace:
     ns.to_symbols.update({sp.Derivative(bfun[ij], ns.x[kk]): dbsym[(ij, kk)] for ij in idx for kk in range(3)})
     ns.Binv = sym_mat({ij: sp.Symbol(f"Binv_{ij[0] + 1}{ij[1] + 1}", real=True) for ij in idx})
     ns.Cm = sp.Matrix(3, 3, lambda i, j: sp.Symbol(f"C_{i + 1}{j + 1}", real=True))
+    # the control laws' own inputs: the measured force f, the force set point f_d as a vector,
+    # the desired mass m_d of (9), and the joint-space quantities of (3a)-(3d) through which the
+    # laws act (J, B_Q, the bias b_Q = C_Q qdot + g_Q, g_Q and Jdot qdot)
+    ns.f, ns.f_d = _vec("f"), _vec("f_d")
+    ns.m_d = sp.Symbol("m_d", positive=True)
+    ns.J = sp.Matrix(3, 3, lambda i, j: sp.Symbol(f"J_{i + 1}{j + 1}", real=True))
+    ns.B_Q = sp.Matrix(3, 3, lambda i, j: sp.Symbol(f"B_Q{i + 1}{j + 1}", real=True))
+    ns.b_Q, ns.g_Q, ns.Jdot_qd = _vec("b_Q"), _vec("g_Q"), _vec("Jdot_qd")
     ns.z = sp.Matrix.vstack(ns.xdot, ns.e, sp.Matrix([ns.s_n]))
     ns.unit = {ns.n[2] ** 2: 1 - ns.n[0] ** 2 - ns.n[1] ** 2}
     return ns
@@ -597,6 +605,57 @@ def _window_bound(slack: sp.Expr) -> tuple[str, sp.Expr]:
     raise DerivationError(f"slack {slack} is not monotone in rho > 0")
 
 
+# --------------------------------------------------------------------------- the control laws
+def _control_laws(S: SimpleNamespace, prove: _Prover) -> dict[str, sp.Matrix]:
+    """The laws (9), (11) and (16) in operational space and as the joint torques that realise them.
+
+    In the measured force ``f`` (the force the controller reads, which the closed loop of (26)
+    replaces by the contact force (6)) and the force set point ``f_d`` (a vector; the closed
+    loop takes ``f_d = f_dn n``). The joint-space forms use ``tau = J^T u`` (3d) with (3a)-(3c):
+    ``B = J^-T B_Q J^-1``, ``C xdot = J^-T C_Q qdot - B Jdot qdot`` (for ``xdot = J qdot``),
+    ``g = J^-T g_Q``; they are proven equal to ``J^T u`` with matrix symbols, J^-1 written as
+    ``adj(J) / det(J)`` in the explicit forms.
+
+    Returns
+    -------
+    dict of str to sympy Matrix
+        ``"law_11"`` (ũ), ``"law_16"`` (u of (16)), ``"law_9"`` (u of (9), in ``B``, ``C``),
+        ``"tau_16"`` (``J^T (u - g) + g_Q``) and ``"tau_9"`` (``B_Q J^-1 (M_d^-1 ũ - Jdot qdot)
+        + b_Q + J^T f``, with the bias ``b_Q = C_Q qdot + g_Q``), all 3x1.
+    """
+    kp, kd, kf, ki, v, x, f, f_d = S.kp, S.kd, S.kf, S.ki, S.xdot, S.x, S.f, S.f_d
+    law_11 = -kd * v + kp * (S.x_d - x) + kf * (f_d - f) + ki * S.w  # (11): ũ, w = int_0^t (f_d - f)
+    law_16 = -kd * v + kp * (S.x_d - x) + S.g + f_d + kf * (f_d - f) + ki * S.w  # (16)
+    law_9 = S.B * law_11 / S.m_d + S.Cm * v + S.g + f  # (9) with M_d = m_d I, exact estimates
+    prove("16_is_11", ("11", "16"), "(16) is the input (11) plus gravity compensation and force feed-forward: "
+          "u = u~ + g + f_d", law_16 - (law_11 + S.g + f_d))
+    prove("10", ("2", "9", "10"), "(9) with exact compensation (f measured = f) turns (2) into M_d xddot = u~: "
+          "B xddot = u - f - C xdot - g = B M_d^-1 u~", (law_9 - f - S.Cm * v - S.g) - S.B * law_11 / S.m_d)
+
+    def joint(J: Any, Jinv: Any, u_no_g: Any, ut: Any, B_Q: Any, b_Q: Any, g_Q: Any, Jdqd: Any,
+              fm: Any) -> tuple[Any, Any]:
+        # (16): tau = J^T u = J^T (u - g) + g_Q by (3c); (9): J qddot + Jdot qdot = xddot = M_d^-1 ũ (10)
+        return J.T * u_no_g + g_Q, B_Q * (Jinv * (ut / S.m_d - Jdqd)) + b_Q + J.T * fm
+
+    Jinv = S.J.adjugate() / S.J.det()
+    prove("3_Jinv", ("3",), "J^-1 = adj(J) / det(J)", (S.J * Jinv - sp.eye(3)).applyfunc(sp.cancel))
+    tau_16, tau_9 = joint(S.J, Jinv, law_16.xreplace(dict.fromkeys(S.g, 0)), law_11, S.B_Q, S.b_Q, S.g_Q,
+                          S.Jdot_qd, f)
+    # the same construction with matrix symbols, against J^T u with (3a)-(3c)
+    J, B_Q, C_Q, Jd = (sp.MatrixSymbol(name, 3, 3) for name in ("J", "B_Q", "C_Q", "Jdot"))
+    u_no_g, ut, qd, g_Q, fm = (sp.MatrixSymbol(name, 3, 1) for name in ("v", "ut", "qdot", "g_Q", "f"))
+    B = J.T.I * B_Q * J.I  # (3a)
+    C = J.T.I * C_Q * J.I - B * Jd * J.I  # (3b)
+    g = J.T.I * g_Q  # (3c)
+    t16, t9 = joint(J, J.I, u_no_g, ut, B_Q, C_Q * qd + g_Q, g_Q, Jd * qd, fm)
+    u9 = B * ut / S.m_d + C * (J * qd) + g + fm  # (9) with xdot = J qdot
+    prove("3_tau_16", ("3", "16"), "tau = J^T u of (16) is J^T (u - g) + g_Q, by (3c)",
+          sp.Matrix(sp.expand(J.T * (u_no_g + g) - t16).doit()))
+    prove("3_tau_9", ("3", "9", "10"), "tau = J^T u of (9) is B_Q J^-1 (M_d^-1 u~ - Jdot qdot) + C_Q qdot + g_Q "
+          "+ J^T f, by (3a)-(3c)", sp.Matrix(sp.expand(J.T * u9 - t9).doit()))
+    return {"law_11": law_11, "law_16": law_16, "law_9": law_9, "tau_16": tau_16, "tau_9": tau_9}
+
+
 # --------------------------------------------------------------------------- the derivation
 def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper order
     t0 = time.perf_counter()
@@ -625,6 +684,10 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
         S_e += e[kk] * dB[kk]
     obj.update(Bdot=Bdot, christoffel=christ, S_e=S_e)
 
+    # ---- the control laws (9), (11), (16), in the measured force f --------------------------
+    laws = _control_laws(S, prove)
+    obj.update(laws)
+
     # ---- contact (6)/(8) and control law (16) in the original coordinates ---------------
     K = k * nnT  # (8)
     Km = nnT / k  # (14), a generalised inverse of K
@@ -632,7 +695,10 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
     f = K * (x - S.x0)  # (6)
     dx = S.x_d - x
     df = f_d - f
-    u = -kd * v + kp * dx + S.g + f_d + kf * df + ki * S.w  # (16), w = int_0^t df dtau
+    # (16) with the measured force the contact force (6) and f_d = f_dn n; w = int_0^t df dtau
+    u = laws["law_16"].xreplace({**dict(zip(S.f, f, strict=True)), **dict(zip(S.f_d, f_d, strict=True))})
+    prove("16_closed", ("6", "16"), "the law (16) in the contact force (6): u = -k_D xdot + k_P dx + g + f_d + k_F df + k_I w",
+          u - (-kd * v + kp * dx + S.g + f_d + kf * df + ki * S.w))
     Cm = S.Cm  # C(x, xdot) evaluated at the current state
     rhs = u - f - Cm * v - S.g  # (2): B xddot = u - f - C xdot - g
     prove(
