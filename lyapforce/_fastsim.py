@@ -31,19 +31,24 @@ The loops are those of ``simulate._run_digital`` (zero-order hold at ``T``, the 
 integral by the rectangle rule, sensor noise and first-order filter, ``substeps`` plant
 steps per sample) and ``simulate._run_continuous`` (the integral a state of the ODE), with
 the law (16) or full compensation (9)+(11), the unilateral plane, RK4 or semi-implicit Euler
-and the same divergence test. Kernels are compiled with ``cache=True``: the compile cost
-(half a minute to two minutes on a busy 2-core machine) is paid once per installation (and
-after each change of this file); later processes load the machine code (about 0.4 s).
+and the same divergence test. The loops are written twice on purpose: the Python loop is the
+independent reference this core is tested against. The laws are not: both loops call the
+functions generated from the derivation (:func:`lyapforce._forms.control_laws`), compiled here
+by numba. Kernels are compiled with ``cache=True``: the compile cost (half a minute to two
+minutes on a busy 2-core machine) is paid once per installation (and after each change of this
+file or of the generated laws: the cache of every kernel that runs a law is keyed on the laws'
+source hash, since numba does not see a change in another file); later processes load the
+machine code (about 0.4 s).
 """
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
 
+from ._forms import control_laws
 from .errors import interrupted
 
 __all__ = [
@@ -52,25 +57,50 @@ __all__ = [
     "export_model",
     "unsupported_reason",
     "dynamics",
-    "run_digital",
-    "run_continuous",
+    "run",
     "warm_up",
 ]
 
+#: The laws (16) and (9)+(11), generated from the derivation (plain Python functions).
+_CONTROL_LAWS = control_laws()
+
 try:  # numba is a core dependency; this only keeps the module importable without it.
     import numba
+    from numba.core.caching import FunctionCache
 
     _njit = numba.njit(cache=True, nogil=True, error_model="numpy")
     # Small helpers the loops share, inlined into them (as calls they cost the loops 1-3 %).
     _njit_inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+    # The generated laws, inlined into the kernels (not cached themselves: the shipped module
+    # is loaded from its verified text, and the kernels' cache holds their code).
+    _njit_law = numba.njit(nogil=True, error_model="numpy", inline="always")
     HAVE_NUMBA = True
+
+    class _LawKeyedCache(FunctionCache):
+        """numba's function cache with the generated laws' source hash in every key.
+
+        numba keys a cached function on its own file only; a kernel that inlines a law from
+        the generated module would otherwise load the machine code of an older law.
+        """
+
+        def _index_key(self, sig, codegen):  # noqa: ANN001, ANN202 - numba's signature
+            return (*super()._index_key(sig, codegen), _CONTROL_LAWS.source_hash)
+
 except ImportError:  # pragma: no cover - numba is a core dependency
     HAVE_NUMBA = False
 
     def _njit(fn):  # type: ignore[no-redef]
         return fn
 
-    _njit_inline = _njit
+    _njit_inline = _njit_law = _njit
+
+
+def _keyed_on_laws(kernel: Any) -> Any:
+    """Key ``kernel``'s disk cache on the laws' source hash (:class:`_LawKeyedCache`)."""
+    if HAVE_NUMBA:
+        kernel._cache = _LawKeyedCache(kernel.py_func)
+    return kernel
+
 
 
 Array = np.ndarray
@@ -91,7 +121,7 @@ _JOINTS: dict[str, tuple[int, tuple[float, float, float] | None]] = {
     "JointModelPrismaticUnaligned": (_PRISMATIC, None),
 }
 #: Laws of the kernels, in the order of ``simulate.CONTROLLERS``.
-_LAWS = {"paper": 0, "full": 1}
+_LAW_INDEX = {"paper": 0, "full": 1}
 
 
 # --------------------------------------------------------------------------- model export
@@ -585,19 +615,23 @@ def _call(kernel: Any, *args: Any) -> Any:
 
 
 # --------------------------------------------------------------------------- law and loops
+_law_16 = _njit_law(_CONTROL_LAWS.paper)
+_law_9 = _njit_law(_CONTROL_LAWS.full)
+
+
+@_keyed_on_laws
 @_njit
-def _law(law: int, gains: Array, f_d: Array, inv_md: float, x: Array, J: Array, xdot: Array,
+def _law(law: int, gains: Array, f_d: Array, m_d: float, x: Array, J: Array, xdot: Array,
          fm: Array, integral: Array, x_d: Array, jdqd: Array, M: Array, b: Array, g: Array) -> Array:
+    """The joint torque of the law (16) (``law == 0``) or of (9)+(11): the generated functions."""
     kp, kd, kf, ki = gains[0], gains[1], gains[2], gains[3]
     if law == 0:
-        # (16): tau = J^T (u - g) + g_Q, u - g = -k_D xdot + k_P (x_d - x) + f_d + k_F (f_d - f) + k_I int
-        v = kp * (x_d - x) - kd * xdot + (1.0 + kf) * f_d - kf * fm + ki * integral
-        return _mtv(J, v) + g
-    # (11) with (9) in joint space: qddot = J^{-1}(u~/m_d - Jdot qdot),
-    # tau = B_Q qddot + C_Q qdot + g_Q + J^T f
-    ut = kp * (x_d - x) - kd * xdot + kf * (f_d - fm) + ki * integral
-    qdd = _solve(J, inv_md * ut - jdqd)
-    return _mv(M, qdd) + b + _mtv(J, fm)
+        t = _law_16(kp, kd, kf, ki, x, xdot, x_d, f_d, fm, integral, J, g)
+    else:
+        t = _law_9(kp, kd, kf, ki, m_d, x, xdot, x_d, f_d, fm, integral, J, M, b, jdqd)
+    tau = np.empty(3)
+    tau[0], tau[1], tau[2] = t[0], t[1], t[2]
+    return tau
 
 
 @_njit_inline
@@ -658,9 +692,10 @@ def _rk4_hold(mdl, q, qd, a1, tau, h, nrm, c0, k, wk, stage) -> None:  # noqa: A
         qd[j] = qd[j] + (h / 6.0) * (a1[j] + 2.0 * (a2[j] + a3[j]) + a4[j])
 
 
+@_keyed_on_laws
 @_njit
 def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf, T, substeps,  # noqa: ANN001, ANN202
-             steps, rk4, law, gains, inv_md, noise, alpha, r2, v2max):
+             steps, rk4, law, gains, md, noise, alpha, r2, v2max):
     nv = q0.shape[0]
     N = steps + 1
     t_o = np.empty(N)
@@ -691,7 +726,7 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
             f_filt = fm if not filt_started else f_filt + alpha * (fm - f_filt)
             filt_started = True
             fm = f_filt
-        tau = _law(law, gains, f_d, inv_md, x, J, xdot, fm, integral, x_d, jdqd, M, b, g)
+        tau = _law(law, gains, f_d, md, x, J, xdot, fm, integral, x_d, jdqd, M, b, g)
         t_o[i] = i * T
         q_o[i], qd_o[i], x_o[i], J_o[i], xdot_o[i] = q, qd, x, J, xdot
         f_o[i], fm_o[i], tau_o[i], int_o[i], xd_o[i] = f, fm, tau, integral, x_d
@@ -716,17 +751,19 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
             tau_o, int_o, xd_o)
 
 
+@_keyed_on_laws
 @_njit
-def _cont_deriv(mdl, q, qd, integral, x_d, nrm, c0, k, f_d, law, gains, inv_md, ws):  # noqa: ANN001, ANN202
+def _cont_deriv(mdl, q, qd, integral, x_d, nrm, c0, k, f_d, law, gains, md, ws):  # noqa: ANN001, ANN202
     x, J, jdqd, M, b, g = _dyn(mdl, q, qd, ws)
     _, f = _contact(nrm, x, c0, k)
-    tau = _law(law, gains, f_d, inv_md, x, J, _mv(J, qd), f, integral, x_d, jdqd, M, b, g)
+    tau = _law(law, gains, f_d, md, x, J, _mv(J, qd), f, integral, x_d, jdqd, M, b, g)
     return _solve(M, tau - _mtv(J, f) - b), f_d - f
 
 
+@_keyed_on_laws
 @_njit
 def _continuous(mdl, q0, qd0, integral0, xd0, xd1, t_switch, nrm, c0, k, f_d, x_inf, h, steps,  # noqa: ANN001, ANN202
-                rk4, law, gains, inv_md, r2, v2max):
+                rk4, law, gains, md, r2, v2max):
     nv = q0.shape[0]
     N = steps + 1
     t_o = np.empty(N)
@@ -746,7 +783,7 @@ def _continuous(mdl, q0, qd0, integral0, xd0, xd1, t_switch, nrm, c0, k, f_d, x_
         if not _inside(x, xdot, x_inf, r2, v2max):
             diverged, x_div, xdot_div = True, x.copy(), xdot
             break
-        tau = _law(law, gains, f_d, inv_md, x, J, xdot, f, integral, x_d, jdqd, M, b, g)
+        tau = _law(law, gains, f_d, md, x, J, xdot, f, integral, x_d, jdqd, M, b, g)
         t_o[i] = t
         q_o[i], qd_o[i], x_o[i], J_o[i], xdot_o[i] = q, qd, x, J, xdot
         f_o[i], tau_o[i], int_o[i], xd_o[i] = f, tau, integral, x_d
@@ -758,13 +795,13 @@ def _continuous(mdl, q0, qd0, integral0, xd0, xd1, t_switch, nrm, c0, k, f_d, x_
             v1 = qd
             v2 = qd + (0.5 * h) * a1
             a2, i2 = _cont_deriv(mdl, q + (0.5 * h) * v1, v2, integral + (0.5 * h) * i1, x_d,
-                                 nrm, c0, k, f_d, law, gains, inv_md, wk)
+                                 nrm, c0, k, f_d, law, gains, md, wk)
             v3 = qd + (0.5 * h) * a2
             a3, i3 = _cont_deriv(mdl, q + (0.5 * h) * v2, v3, integral + (0.5 * h) * i2, x_d,
-                                 nrm, c0, k, f_d, law, gains, inv_md, wk)
+                                 nrm, c0, k, f_d, law, gains, md, wk)
             v4 = qd + h * a3
             a4, i4 = _cont_deriv(mdl, q + h * v3, v4, integral + h * i3, x_d,
-                                 nrm, c0, k, f_d, law, gains, inv_md, wk)
+                                 nrm, c0, k, f_d, law, gains, md, wk)
             q = q + (h / 6.0) * (v1 + 2.0 * (v2 + v3) + v4)
             qd = qd + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
             integral = integral + (h / 6.0) * (i1 + 2.0 * (i2 + i3) + i4)
@@ -809,22 +846,14 @@ def _record(out: tuple, dt: float) -> FastRecord:
     return FastRecord(*arrays, t_div, x_div if diverged else None, xdot_div if diverged else None)
 
 
-def _common(model: CompiledModel, controller: str, gains: Any, f_d: Array, m_d: float | None,
-            n: Array, x0: Array) -> tuple:
-    g = np.array([gains.kp, gains.kd, gains.kf, gains.ki], dtype=float)
-    inv_md = 0.0 if m_d is None else 1.0 / float(m_d)
-    nrm = np.asarray(n, dtype=float)
-    return _LAWS[controller], g, inv_md, nrm, float(nrm @ np.asarray(x0, dtype=float)), \
-        np.asarray(f_d, dtype=float)
-
-
-def run_digital(
+def run(
     model: CompiledModel, *, controller: str, gains: Any, m_d: float | None, q0: Array, qd0: Array,
-    integral0: Array, x_d0: Array, x_d1: Array, i_switch: int, n: Array, x0: Array, k: float,
-    f_d: Array, x_inf: Array, T: float, substeps: int, steps: int, integrator: str,
-    noise: Array | None, alpha: float, r2: float, v2max: float,
+    integral0: Array, x_d0: Array, x_d1: Array, n: Array, x0: Array, k: float, f_d: Array,
+    x_inf: Array, steps: int, integrator: str, r2: float, v2max: float, T: float = 0.0,
+    i_switch: int = 0, substeps: int = 1, noise: Array | None = None, alpha: float = 1.0,
+    h: float | None = None, t_switch: float = 0.0,
 ) -> FastRecord:
-    """The digital loop (zero-order hold at ``T``) of ``simulate._run_digital``, compiled.
+    """The loop of ``simulate._run_digital`` (``T > 0``) or ``simulate._run_continuous``, compiled.
 
     Parameters
     ----------
@@ -839,9 +868,8 @@ def run_digital(
     q0, qd0, integral0 : (3,) arrays
         Initial joint state and force integral.
     x_d0, x_d1 : (3,) arrays
-        Position set point before and from sample ``i_switch`` on, m.
-    i_switch : int
-        Sample of the set-point change.
+        Position set point before and after the change (sample ``i_switch``, or time
+        ``t_switch``), m.
     n, x0 : (3,) arrays
         Plane normal and point.
     k : float
@@ -850,77 +878,43 @@ def run_digital(
         Force set point, N.
     x_inf : (3,) array
         Predicted equilibrium (the divergence test's centre), m.
-    T : float
-        Sample period, s.
-    substeps : int
-        Plant steps per sample.
     steps : int
-        Number of sample periods.
+        Number of sample periods (digital) or integration steps (continuous).
     integrator : {"rk4", "semi-implicit"}
         Plant integrator.
+    r2, v2max : float
+        Squared divergence distance (m²) and speed (m²/s²).
+    T : float
+        Sample period, s, with zero-order hold; 0 for the continuous-time loop.
+    i_switch : int
+        Digital: sample of the set-point change.
+    substeps : int
+        Digital: plant steps per sample.
     noise : (steps + 1, 3) array or None
-        Sensor noise per sample, N.
+        Digital: sensor noise per sample, N.
     alpha : float
-        Filter coefficient ``1 - exp(-T/tau_f)``; 1 without filter.
-    r2, v2max : float
-        Squared divergence distance (m²) and speed (m²/s²).
-    """
-    law, g, inv_md, nrm, c0, f_d = _common(model, controller, gains, f_d, m_d, n, x0)
-    nz = np.zeros((0, 3)) if noise is None else np.ascontiguousarray(noise, dtype=float)
-    out = _call(_digital, model.arrays, np.array(q0, dtype=float), np.array(qd0, dtype=float),
-                np.array(integral0, dtype=float), np.array(x_d0, dtype=float),
-                np.array(x_d1, dtype=float), int(i_switch), nrm, c0, float(k), f_d,
-                np.array(x_inf, dtype=float), float(T), int(substeps), int(steps),
-                integrator == "rk4", law, g, inv_md, nz, float(alpha), float(r2), float(v2max))
-    return _record(out, float(T))
-
-
-def run_continuous(
-    model: CompiledModel, *, controller: str, gains: Any, m_d: float | None, q0: Array, qd0: Array,
-    integral0: Array, x_d0: Array, x_d1: Array, t_switch: float, n: Array, x0: Array, k: float,
-    f_d: Array, x_inf: Array, h: float, steps: int, integrator: str, r2: float, v2max: float,
-) -> FastRecord:
-    """The continuous-time loop of ``simulate._run_continuous``, compiled.
-
-    Parameters
-    ----------
-    model : CompiledModel
-        The arm.
-    controller : {"paper", "full"}
-        Law (16) or full compensation (9)+(11).
-    gains : Gains
-        k_P, k_D, k_F, k_I.
-    m_d : float or None
-        Desired mass of the full law, kg.
-    q0, qd0, integral0 : (3,) arrays
-        Initial joint state and force integral.
-    x_d0, x_d1 : (3,) arrays
-        Position set point before and from ``t_switch`` on, m.
-    t_switch : float
-        Time of the set-point change, s.
-    n, x0 : (3,) arrays
-        Plane normal and point.
-    k : float
-        Stiffness, N/m.
-    f_d : (3,) array
-        Force set point, N.
-    x_inf : (3,) array
-        Predicted equilibrium, m.
+        Digital: filter coefficient ``1 - exp(-T/tau_f)``; 1 without filter.
     h : float
-        Integration step, s.
-    steps : int
-        Number of steps.
-    integrator : {"rk4", "semi-implicit"}
-        Integrator of the closed loop.
-    r2, v2max : float
-        Squared divergence distance (m²) and speed (m²/s²).
+        Continuous: integration step, s.
+    t_switch : float
+        Continuous: time of the set-point change, s.
     """
-    law, g, inv_md, nrm, c0, f_d = _common(model, controller, gains, f_d, m_d, n, x0)
-    out = _call(_continuous, model.arrays, np.array(q0, dtype=float), np.array(qd0, dtype=float),
-                np.array(integral0, dtype=float), np.array(x_d0, dtype=float),
-                np.array(x_d1, dtype=float), float(t_switch), nrm, c0, float(k), f_d,
-                np.array(x_inf, dtype=float), float(h), int(steps), integrator == "rk4",
-                law, g, inv_md, float(r2), float(v2max))
+    gv = np.array([gains.kp, gains.kd, gains.kf, gains.ki], dtype=float)
+    md = 1.0 if m_d is None else float(m_d)  # the paper's law does not read it
+    nrm = np.asarray(n, dtype=float)
+    start = [model.arrays] + [np.array(a, dtype=float) for a in (q0, qd0, integral0, x_d0, x_d1)]
+    plane = (nrm, float(nrm @ np.asarray(x0, dtype=float)), float(k), np.asarray(f_d, dtype=float),
+             np.array(x_inf, dtype=float))
+    law = (integrator == "rk4", _LAW_INDEX[controller], gv, md)
+    if T > 0:
+        nz = np.zeros((0, 3)) if noise is None else np.ascontiguousarray(noise, dtype=float)
+        out = _call(_digital, *start, int(i_switch), *plane, float(T), int(substeps), int(steps), *law,
+                    nz, float(alpha), float(r2), float(v2max))
+        return _record(out, float(T))
+    if h is None:
+        raise ValueError("a continuous-time run needs its step h")
+    out = _call(_continuous, *start, float(t_switch), *plane, float(h), int(steps), *law,
+                float(r2), float(v2max))
     return _record(out, float(h))
 
 
@@ -941,11 +935,12 @@ def is_ready() -> bool:
     for kernel in (_digital, _continuous):
         if kernel.signatures:
             continue
-        try:  # numba's on-disk cache index of this kernel (written by the first compile)
-            index = kernel._cache._cache_file._index_path
-        except AttributeError:  # pragma: no cover - another numba layout: compile when asked
+        try:  # numba's on-disk cache index of this kernel (written by the first compile) ...
+            index = kernel._cache._cache_file._load_index()
+        except (AttributeError, OSError, ValueError):  # pragma: no cover - another numba layout
             return False
-        if not os.path.exists(index):
+        # ... holding code for this source and these laws (the last element of every key)
+        if not any(key[-1] == _CONTROL_LAWS.source_hash for key in index):
             return False
     return True
 
@@ -988,7 +983,6 @@ def warm_up() -> float:
     common = dict(gains=_G, m_d=1.0, q0=z, qd0=z, integral0=z, x_d0=z, x_d1=z, n=e, x0=z,
                   k=1.0, f_d=z, x_inf=z, steps=1, r2=1.0, v2max=1.0)
     for integ in ("rk4", "semi-implicit"):
-        run_digital(model, controller="paper", i_switch=0, T=1e-3, substeps=1, integrator=integ,
-                    noise=None, alpha=1.0, **common)
-        run_continuous(model, controller="full", t_switch=0.0, h=1e-3, integrator=integ, **common)
+        run(model, controller="paper", T=1e-3, integrator=integ, **common)
+        run(model, controller="full", h=1e-3, integrator=integ, **common)
     return time.perf_counter() - t0

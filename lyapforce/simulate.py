@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 
 from . import tolerances as tol
-from .closedloop import equilibrium, equilibrium_integral, lyapunov_values
+from .closedloop import equilibrium, equilibrium_integral, lyapunov_values, plane_frame
 from .errors import LyapforceError, SimulationError, SpecError
 from .limits import check_simulation
 from .robots import Robot
@@ -385,21 +385,17 @@ GainChoice = Design
 def tangent_basis(n: Array) -> tuple[Array, Array]:
     """Unit vectors ``(p1, p2)`` tangent to the plane with normal ``n``, eq. (7).
 
-    ``p1`` is the projection of the base axis least aligned with ``n`` (x first, then
-    y, then z), so ``R = (p1 p2 n)`` is a right-handed rotation.
+    The first two columns of :func:`lyapforce.closedloop.plane_frame` (the one frame of (7)),
+    so ``R = (p1 p2 n)`` is a right-handed rotation.
 
     Parameters
     ----------
     n : (3,) array
-        Unit normal of the plane.
+        Normal of the plane (normalised here).
     """
     n = np.asarray(n, dtype=float)
-    n = n / np.linalg.norm(n)
-    axis = np.eye(3)[int(np.argmin(np.abs(n)))]
-    p1 = axis - (axis @ n) * n
-    p1 /= np.linalg.norm(p1)
-    p2 = np.cross(n, p1)
-    return p1, p2
+    R = plane_frame(n / np.linalg.norm(n))
+    return R[:, 0], R[:, 1]
 
 
 # equilibrium (x_inf of (12)) and lyapunov_values (V of (29) along a run, with s_n of (22))
@@ -1085,14 +1081,12 @@ def _run_compiled(
     if T > 0:
         steps, i_switch, noise = _samples(setup, sensor, T, duration)
         tf = sensor.filter_time_constant
-        fr = _fastsim.run_digital(
+        fr = _fastsim.run(
             model, i_switch=i_switch, T=T, substeps=substeps, steps=steps, noise=noise,
             alpha=1.0 - math.exp(-T / tf) if tf > 0 else 1.0, **common,
         )
     else:
-        fr = _fastsim.run_continuous(
-            model, t_switch=setup.t_switch, h=h, steps=int(round(duration / h)), **common
-        )
+        fr = _fastsim.run(model, t_switch=setup.t_switch, h=h, steps=int(round(duration / h)), **common)
     rec = _Record(t=fr.t.tolist(), q=fr.q, qd=fr.qd, x=fr.x, J=fr.J, xdot=fr.xdot, f=fr.f,
                   fm=fr.f_measured, tau=fr.tau, integral=fr.force_integral, xd=fr.x_d)
     if fr.t_diverged is not None:
