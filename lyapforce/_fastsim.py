@@ -270,12 +270,8 @@ def _mv(A: Array, v: Array) -> Array:
 
 @_njit
 def _mtv(A: Array, v: Array) -> Array:
-    """``A^T v``."""
-    out = np.zeros(A.shape[1])
-    for i in range(A.shape[0]):
-        for j in range(A.shape[1]):
-            out[j] += A[i, j] * v[i]
-    return out
+    """``A^T v`` (summed in the same order as a loop over the rows of ``A``)."""
+    return _mv(A.T, v)
 
 
 @_njit
@@ -791,6 +787,8 @@ def _continuous(mdl, q0, qd0, integral0, xd0, xd1, t_switch, nrm, c0, k, f_d, x_
         if i == steps:
             break
         a1, i1 = _solve(M, tau - _mtv(J, f) - b), f_d - f
+        # the step of simulate._run_continuous, line for line: that Python loop is the
+        # independent reference this kernel is tested against, so the pair stays written twice
         if rk4:
             v1 = qd
             v2 = qd + (0.5 * h) * a1

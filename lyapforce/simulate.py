@@ -1002,7 +1002,12 @@ def _run_continuous(
     robot: Robot, law: Law, setup: _Setup, *, n: Array, x0: Array, k: float, f_d: Array,
     x_inf: Array, h: float, duration: float, integrator: str,
 ) -> _Record:
-    """Continuous-time controller: the force integral is a state; the law acts at every stage."""
+    """Continuous-time controller: the force integral is a state; the law acts at every stage.
+
+    :func:`lyapforce._fastsim.run` repeats this loop (and :func:`_run_digital`), compiled, on
+    purpose: this one is the independent reference it is tested against. The law is not
+    repeated: both call the generated :func:`lyapforce._forms.control_laws`.
+    """
     kin = robot.kinematics  # (x, J) in one pass (one Pinocchio call for Pinocchio arms)
     aba = robot.forward_dynamics
     c0 = float(n @ x0)
@@ -1029,6 +1034,7 @@ def _run_continuous(
         if i == steps:
             break
         a1, i1 = aba(q, qd, tau - J.T @ f), f_d - f
+        # _fastsim._continuous writes this step again, compiled: this loop is its reference
         if rk4:
             v1 = qd
             v2 = qd + (0.5 * h) * a1

@@ -361,12 +361,16 @@ class Derivation:
         Derived-minus-printed residuals (a failing one is an erratum, not a bug).
     symbols : dict
         The symbols and symbol matrices used (``"B"``, ``"dB"``, ``"Binv"``, ``"C"`` (the
-        placeholder for C(x, xdot)), ``"n"``, ``"xdot"``, ``"e"``, ``"s_n"``, ``"x"``, ...).
+        placeholder for C(x, xdot)), ``"n"``, ``"xdot"``, ``"e"``, ``"s_n"``, ``"x"``, ...; the
+        laws' ``"f"`` (measured force), ``"f_d"``, ``"m_d"``, ``"J"``, ``"B_Q"``, ``"b_Q"``,
+        ``"g_Q"``, ``"Jdot_qd"``).
     objects : dict
         Intermediate results by name, for the notebook and the tests (``"F"``, ``"M"``, ``"G"``,
         ``"F0"`` (F at ``C = 0``), ``"s_n"`` ((22) in the force integral w), ``"V"`` (29),
         ``"P"``, ``"PF"``, ``"half_Pdot"``, ``"core_sym"``, ``"Vdot_34"``, ``"Vdot_36"``,
-        ``"Vdot_38_bound"``, ``"V_39"``, ``"V_40"``, ``"x_inf"``, ``"christoffel"``, ...).
+        ``"Vdot_38_bound"``, ``"V_39"``, ``"V_40"``, ``"x_inf"``, ``"christoffel"``, the laws
+        ``"law_11"``, ``"law_16"``, ``"law_9"`` and their joint torques ``"tau_16"``,
+        ``"tau_9"``, ...).
     seconds : float
         Wall time of the derivation (s).
     """
@@ -940,7 +944,8 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
         **{name: s for name, s in SYMBOLS.items()},
         "x": x, "xdot": v, "e": e, "s_n": S.s_n, "sdot_n": S.sdot_n, "z": z, "n": n, "B": B, "dB": dB,
         "Binv": S.Binv, "C": Cm, "x_d": S.x_d, "x0": S.x0, "f_dn": S.f_dn, "g": S.g, "w": S.w, "omega": S.omega,
-        "Bfun": S.Bfun,
+        "Bfun": S.Bfun, "f": S.f, "f_d": S.f_d, "m_d": S.m_d, "J": S.J, "B_Q": S.B_Q, "b_Q": S.b_Q, "g_Q": S.g_Q,
+        "Jdot_qd": S.Jdot_qd,
     }
     equations = _equation_table(agrees, obj, checks, window, Q, P40_xe, P40_s, sdot_coef, det_eq, prove.proofs, ns)
     return Derivation(
