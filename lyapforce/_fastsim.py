@@ -639,6 +639,15 @@ def _contact(nrm: Array, x: Array, c0: float, k: float) -> tuple[float, Array]:
 
 
 @_njit_inline
+def _sense(mdl, q: Array, qd: Array, ws, nrm: Array, c0: float, k: float):  # noqa: ANN001, ANN202
+    """What a sample measures, as ``simulate._sense``: ``_dyn``'s ``(x, J, J̇q̇, B_Q, b, g_Q)``,
+    then ``ẋ = J q̇``, the penetration and the contact force (:func:`_contact`)."""
+    x, J, jdqd, M, b, g = _dyn(mdl, q, qd, ws)
+    delta, f = _contact(nrm, x, c0, k)
+    return x, J, jdqd, M, b, g, _mv(J, qd), delta, f
+
+
+@_njit_inline
 def _inside(x: Array, xdot: Array, x_inf: Array, r2: float, v2max: float) -> bool:
     """The divergence test of ``simulate._Record.diverges`` passes (False for NaN too)."""
     ex = x - x_inf
@@ -711,9 +720,7 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
     for i in range(steps + 1):
         if i == i_switch:
             x_d = xd1
-        x, J, jdqd, M, b, g = _dyn(mdl, q, qd, ws)
-        xdot = _mv(J, qd)
-        delta, f = _contact(nrm, x, c0, k)
+        x, J, jdqd, M, b, g, xdot, delta, f = _sense(mdl, q, qd, ws, nrm, c0, k)
         if not _inside(x, xdot, x_inf, r2, v2max):
             diverged, x_div, xdot_div = True, x.copy(), xdot
             break
@@ -750,9 +757,8 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
 @_keyed_on_laws
 @_njit
 def _cont_deriv(mdl, q, qd, integral, x_d, nrm, c0, k, f_d, law, gains, md, ws):  # noqa: ANN001, ANN202
-    x, J, jdqd, M, b, g = _dyn(mdl, q, qd, ws)
-    _, f = _contact(nrm, x, c0, k)
-    tau = _law(law, gains, f_d, md, x, J, _mv(J, qd), f, integral, x_d, jdqd, M, b, g)
+    x, J, jdqd, M, b, g, xdot, _, f = _sense(mdl, q, qd, ws, nrm, c0, k)
+    tau = _law(law, gains, f_d, md, x, J, xdot, f, integral, x_d, jdqd, M, b, g)
     return _solve(M, tau - _mtv(J, f) - b), f_d - f
 
 
@@ -773,9 +779,7 @@ def _continuous(mdl, q0, qd0, integral0, xd0, xd1, t_switch, nrm, c0, k, f_d, x_
     for i in range(steps + 1):
         t = i * h
         x_d = xd1 if t >= t_switch - 1e-12 else xd0
-        x, J, jdqd, M, b, g = _dyn(mdl, q, qd, ws)
-        xdot = _mv(J, qd)
-        _, f = _contact(nrm, x, c0, k)
+        x, J, jdqd, M, b, g, xdot, _, f = _sense(mdl, q, qd, ws, nrm, c0, k)
         if not _inside(x, xdot, x_inf, r2, v2max):
             diverged, x_div, xdot_div = True, x.copy(), xdot
             break
