@@ -1017,7 +1017,7 @@ def _equation_table(
         ("13", ok("13"), "K (x_inf - x0) - f_d = 0", r"K(x_\infty - x_0) = f_d", "agrees", ""),
         ("14", ok("14_ginv", "14_R"), "K^- = n n^T / k with K K^- K = K", r"K^- = \tfrac{1}{k} n n^T", "agrees: a generalised inverse (K has rank 1)", ""),
         ("15", ok("15"), "K K^- = K^- K = n n^T", r"K K^- = K^- K = n n^T", "agrees (uses n^T n = 1)", ""),
-        ("16", True, "input: u = -k_D xdot + k_P dx + g + f_d + k_F df + k_I w, wdot = df", r"u = -k_D \dot x + k_P \Delta x + g + f_d + k_F \Delta f + k_I \int_0^t \Delta f",
+        ("16", ok("16_closed", "16_is_11", "3_tau_16"), "input: u = -k_D xdot + k_P dx + g + f_d + k_F df + k_I w, wdot = df", r"u = -k_D \dot x + k_P \Delta x + g + f_d + k_F \Delta f + k_I \int_0^t \Delta f",
          "input: the control law, used as given with f_d = f_dn n in R(K)", ""),
         ("17", True, "e = x_inf - x", r"e = x_\infty - x", "definition", ""),
         ("18", ok("18a", "18b"), "e = (I - K^- K) dx + K^- df = dx + d/k_P", r"e = (I - K^-K)\Delta x + K^-\Delta f = \Delta x + K_P^{-1} d", "agrees (both equalities)", ""),
