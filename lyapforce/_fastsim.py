@@ -102,7 +102,6 @@ def _keyed_on_laws(kernel: Any) -> Any:
     return kernel
 
 
-
 Array = np.ndarray
 
 #: Model kinds of the kernels.

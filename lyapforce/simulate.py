@@ -20,7 +20,10 @@ pushes while pressed). Two controllers act through ``tau = J^T u``, eq. (3d):
   computed torque, ``tau = B_Q J^{-1}(u~/m_d - Jdot qdot) + C_Q qdot + g_Q + J^T f``,
   which gives ``M_d xddot = u~`` (10).
 
-Both run as digital controllers at a sample period ``T`` with zero-order hold (the
+Both torques are the derivation's own (:func:`lyapforce._forms.control_laws`, generated from
+:mod:`lyapforce.symbolic`), in the Python loop and in the compiled core alike.
+
+The controllers run digitally at a sample period ``T`` with zero-order hold (the
 plant is integrated sample by sample with fixed-step RK4 or semi-implicit Euler), or
 in continuous time (``T = 0``; the force integral is then a state of the ODE).
 
@@ -51,6 +54,7 @@ from typing import Any
 import numpy as np
 
 from . import tolerances as tol
+from ._forms import control_laws
 from .closedloop import equilibrium, equilibrium_integral, lyapunov_values, plane_frame
 from .errors import LyapforceError, SimulationError, SpecError
 from .limits import check_simulation
@@ -789,8 +793,6 @@ def _make_law(robot: Robot, controller: str, gains: Gains, f_d: Array, m_d: floa
     :mod:`lyapforce.symbolic`; the compiled core runs the same functions): here the robot only
     supplies ``J``, ``g_Q`` (and for full compensation ``B_Q``, ``C_Q q̇ + g_Q``, ``J̇ q̇``).
     """
-    from ._forms import control_laws
-
     laws = control_laws()
     kp, kd, kf, ki = gains.kp, gains.kd, gains.kf, gains.ki
     gravity = robot.gravity
