@@ -269,8 +269,12 @@ def _mv(A: Array, v: Array) -> Array:
 
 @_njit
 def _mtv(A: Array, v: Array) -> Array:
-    """``A^T v`` (summed in the same order as a loop over the rows of ``A``)."""
-    return _mv(A.T, v)
+    """``A^T v``."""
+    out = np.zeros(A.shape[1])
+    for i in range(A.shape[0]):
+        for j in range(A.shape[1]):
+            out[j] += A[i, j] * v[i]
+    return out
 
 
 @_njit
@@ -638,15 +642,6 @@ def _contact(nrm: Array, x: Array, c0: float, k: float) -> tuple[float, Array]:
 
 
 @_njit_inline
-def _sense(mdl, q: Array, qd: Array, ws, nrm: Array, c0: float, k: float):  # noqa: ANN001, ANN202
-    """What a sample measures, as ``simulate._sense``: ``_dyn``'s ``(x, J, J̇q̇, B_Q, b, g_Q)``,
-    then ``ẋ = J q̇``, the penetration and the contact force (:func:`_contact`)."""
-    x, J, jdqd, M, b, g = _dyn(mdl, q, qd, ws)
-    delta, f = _contact(nrm, x, c0, k)
-    return x, J, jdqd, M, b, g, _mv(J, qd), delta, f
-
-
-@_njit_inline
 def _inside(x: Array, xdot: Array, x_inf: Array, r2: float, v2max: float) -> bool:
     """The divergence test of ``simulate._Record.diverges`` passes (False for NaN too)."""
     ex = x - x_inf
@@ -719,7 +714,9 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
     for i in range(steps + 1):
         if i == i_switch:
             x_d = xd1
-        x, J, jdqd, M, b, g, xdot, delta, f = _sense(mdl, q, qd, ws, nrm, c0, k)
+        x, J, jdqd, M, b, g = _dyn(mdl, q, qd, ws)
+        xdot = _mv(J, qd)
+        delta, f = _contact(nrm, x, c0, k)
         if not _inside(x, xdot, x_inf, r2, v2max):
             diverged, x_div, xdot_div = True, x.copy(), xdot
             break
@@ -756,8 +753,9 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
 @_keyed_on_laws
 @_njit
 def _cont_deriv(mdl, q, qd, integral, x_d, nrm, c0, k, f_d, law, gains, md, ws):  # noqa: ANN001, ANN202
-    x, J, jdqd, M, b, g, xdot, _, f = _sense(mdl, q, qd, ws, nrm, c0, k)
-    tau = _law(law, gains, f_d, md, x, J, xdot, f, integral, x_d, jdqd, M, b, g)
+    x, J, jdqd, M, b, g = _dyn(mdl, q, qd, ws)
+    _, f = _contact(nrm, x, c0, k)
+    tau = _law(law, gains, f_d, md, x, J, _mv(J, qd), f, integral, x_d, jdqd, M, b, g)
     return _solve(M, tau - _mtv(J, f) - b), f_d - f
 
 
@@ -778,7 +776,9 @@ def _continuous(mdl, q0, qd0, integral0, xd0, xd1, t_switch, nrm, c0, k, f_d, x_
     for i in range(steps + 1):
         t = i * h
         x_d = xd1 if t >= t_switch - 1e-12 else xd0
-        x, J, jdqd, M, b, g, xdot, _, f = _sense(mdl, q, qd, ws, nrm, c0, k)
+        x, J, jdqd, M, b, g = _dyn(mdl, q, qd, ws)
+        xdot = _mv(J, qd)
+        _, f = _contact(nrm, x, c0, k)
         if not _inside(x, xdot, x_inf, r2, v2max):
             diverged, x_div, xdot_div = True, x.copy(), xdot
             break
