@@ -269,12 +269,8 @@ def _mv(A: Array, v: Array) -> Array:
 
 @_njit
 def _mtv(A: Array, v: Array) -> Array:
-    """``A^T v``."""
-    out = np.zeros(A.shape[1])
-    for i in range(A.shape[0]):
-        for j in range(A.shape[1]):
-            out[j] += A[i, j] * v[i]
-    return out
+    """``A^T v`` (summed in the same order as a loop over the rows of ``A``)."""
+    return _mv(A.T, v)
 
 
 @_njit
