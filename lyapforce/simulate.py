@@ -20,7 +20,10 @@ pushes while pressed). Two controllers act through ``tau = J^T u``, eq. (3d):
   computed torque, ``tau = B_Q J^{-1}(u~/m_d - Jdot qdot) + C_Q qdot + g_Q + J^T f``,
   which gives ``M_d xddot = u~`` (10).
 
-Both run as digital controllers at a sample period ``T`` with zero-order hold (the
+Both torques are the derivation's own (:func:`lyapforce._forms.control_laws`, generated from
+:mod:`lyapforce.symbolic`), in the Python loop and in the compiled core alike.
+
+The controllers run digitally at a sample period ``T`` with zero-order hold (the
 plant is integrated sample by sample with fixed-step RK4 or semi-implicit Euler), or
 in continuous time (``T = 0``; the force integral is then a state of the ODE).
 
@@ -51,7 +54,8 @@ from typing import Any
 import numpy as np
 
 from . import tolerances as tol
-from .closedloop import equilibrium, equilibrium_integral, lyapunov_values
+from ._forms import control_laws
+from .closedloop import equilibrium, equilibrium_integral, lyapunov_values, plane_frame
 from .errors import LyapforceError, SimulationError, SpecError
 from .limits import check_simulation
 from .robots import Robot
@@ -385,21 +389,17 @@ GainChoice = Design
 def tangent_basis(n: Array) -> tuple[Array, Array]:
     """Unit vectors ``(p1, p2)`` tangent to the plane with normal ``n``, eq. (7).
 
-    ``p1`` is the projection of the base axis least aligned with ``n`` (x first, then
-    y, then z), so ``R = (p1 p2 n)`` is a right-handed rotation.
+    The first two columns of :func:`lyapforce.closedloop.plane_frame` (the one frame of (7)),
+    so ``R = (p1 p2 n)`` is a right-handed rotation.
 
     Parameters
     ----------
     n : (3,) array
-        Unit normal of the plane.
+        Normal of the plane (normalised here).
     """
     n = np.asarray(n, dtype=float)
-    n = n / np.linalg.norm(n)
-    axis = np.eye(3)[int(np.argmin(np.abs(n)))]
-    p1 = axis - (axis @ n) * n
-    p1 /= np.linalg.norm(p1)
-    p2 = np.cross(n, p1)
-    return p1, p2
+    R = plane_frame(n / np.linalg.norm(n))
+    return R[:, 0], R[:, 1]
 
 
 # equilibrium (x_inf of (12)) and lyapunov_values (V of (29) along a run, with s_n of (22))
@@ -787,31 +787,37 @@ Law = Callable[[Array, Array, Array, Array, Array, Array, Array], Array]
 
 
 def _make_law(robot: Robot, controller: str, gains: Gains, f_d: Array, m_d: float | None) -> Law:
+    """The law of ``controller`` as a function of one sample's measurements, returning the torque.
+
+    The torque itself is the derivation's (:func:`lyapforce._forms.control_laws`, generated from
+    :mod:`lyapforce.symbolic`; the compiled core runs the same functions): here the robot only
+    supplies ``J``, ``g_Q`` (and for full compensation ``B_Q``, ``C_Q q̇ + g_Q``, ``J̇ q̇``).
+    """
+    laws = control_laws()
     kp, kd, kf, ki = gains.kp, gains.kd, gains.kf, gains.ki
     gravity = robot.gravity
+    fd = [float(v) for v in f_d]
     if controller == "paper":
-        ff = (1.0 + kf) * f_d  # f_d + k_F f_d
+        law_16 = laws.paper
 
         def paper(q: Array, qd: Array, x: Array, J: Array, xdot: Array, f: Array, integral: Array,
                   x_d: Array) -> Array:
-            # (16) without g(x): u - g = -k_D xdot + k_P (x_d - x) + f_d + k_F (f_d - f) + k_I int
-            # tau = J^T (u - g) + g_Q, since J^T g(x) = g_Q(q) by (3c).
-            v = kp * (x_d - x) - kd * xdot + ff - kf * f + ki * integral
-            return J.T @ v + gravity(q)
+            # (16) through tau = J^T (u - g) + g_Q (3c)-(3d); Python floats, not numpy scalars
+            return np.array(law_16(kp, kd, kf, ki, x.tolist(), xdot.tolist(), x_d.tolist(), fd,
+                                   f.tolist(), integral.tolist(), J.tolist(), gravity(q).tolist()))
 
         return paper
 
     mass, coriolis, jdot = robot.mass_matrix, robot.coriolis_matrix, robot.jacobian_dot
-    inv_md = 1.0 / float(m_d)  # type: ignore[arg-type]
+    law_9, md = laws.full, float(m_d)  # type: ignore[arg-type]
 
     def full(q: Array, qd: Array, x: Array, J: Array, xdot: Array, f: Array, integral: Array,
              x_d: Array) -> Array:
-        # (11): u~ = -k_D xdot + k_P (x_d - x) + k_F (f_d - f) + k_I int (f_d - f)
-        ut = kp * (x_d - x) - kd * xdot + kf * (f_d - f) + ki * integral
-        # (9) in joint space: xddot = u~/m_d  <=>  qddot = J^{-1}(u~/m_d - Jdot qdot),
-        # tau = B_Q qddot + C_Q qdot + g_Q + J^T f.
-        qdd = np.linalg.solve(J, inv_md * ut - jdot(q, qd) @ qd)
-        return mass(q) @ qdd + coriolis(q, qd) @ qd + gravity(q) + J.T @ f
+        # (9) with the input (11) in joint space: B_Q J^-1 (u~/m_d - Jdot qdot) + C_Q qdot + g_Q + J^T f
+        bias = coriolis(q, qd) @ qd + gravity(q)
+        return np.array(law_9(kp, kd, kf, ki, md, x.tolist(), xdot.tolist(), x_d.tolist(), fd,
+                              f.tolist(), integral.tolist(), J.tolist(), mass(q).tolist(),
+                              bias.tolist(), (jdot(q, qd) @ qd).tolist()))
 
     return full
 
@@ -998,7 +1004,12 @@ def _run_continuous(
     robot: Robot, law: Law, setup: _Setup, *, n: Array, x0: Array, k: float, f_d: Array,
     x_inf: Array, h: float, duration: float, integrator: str,
 ) -> _Record:
-    """Continuous-time controller: the force integral is a state; the law acts at every stage."""
+    """Continuous-time controller: the force integral is a state; the law acts at every stage.
+
+    :func:`lyapforce._fastsim.run` repeats this loop (and :func:`_run_digital`), compiled, on
+    purpose: this one is the independent reference it is tested against. The law is not
+    repeated: both call the generated :func:`lyapforce._forms.control_laws`.
+    """
     kin = robot.kinematics  # (x, J) in one pass (one Pinocchio call for Pinocchio arms)
     aba = robot.forward_dynamics
     c0 = float(n @ x0)
@@ -1025,6 +1036,7 @@ def _run_continuous(
         if i == steps:
             break
         a1, i1 = aba(q, qd, tau - J.T @ f), f_d - f
+        # _fastsim._continuous writes this step again, compiled: this loop is its reference
         if rk4:
             v1 = qd
             v2 = qd + (0.5 * h) * a1
@@ -1077,14 +1089,12 @@ def _run_compiled(
     if T > 0:
         steps, i_switch, noise = _samples(setup, sensor, T, duration)
         tf = sensor.filter_time_constant
-        fr = _fastsim.run_digital(
+        fr = _fastsim.run(
             model, i_switch=i_switch, T=T, substeps=substeps, steps=steps, noise=noise,
             alpha=1.0 - math.exp(-T / tf) if tf > 0 else 1.0, **common,
         )
     else:
-        fr = _fastsim.run_continuous(
-            model, t_switch=setup.t_switch, h=h, steps=int(round(duration / h)), **common
-        )
+        fr = _fastsim.run(model, t_switch=setup.t_switch, h=h, steps=int(round(duration / h)), **common)
     rec = _Record(t=fr.t.tolist(), q=fr.q, qd=fr.qd, x=fr.x, J=fr.J, xdot=fr.xdot, f=fr.f,
                   fm=fr.f_measured, tau=fr.tau, integral=fr.force_integral, xd=fr.x_d)
     if fr.t_diverged is not None:
