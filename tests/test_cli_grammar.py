@@ -10,6 +10,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
+import typer
 import typer.main
 from typer.testing import CliRunner
 
@@ -17,6 +18,7 @@ from lyapforce import format as fmtmod
 from lyapforce import limits as limits_mod
 from lyapforce import tolerances as tol_mod
 from lyapforce.cli import app
+from lyapforce.cli._common import Overrides, override_flags
 
 runner = CliRunner()
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -143,6 +145,65 @@ def test_check_without_gains_or_bounds_says_what_to_give():
     assert res.exit_code == 2 and "--kp, --kd, --kf, --ki" in res.output
     res = runner.invoke(app, ["check", *GAINS])
     assert res.exit_code == 2 and "--lambda-max" in res.output and "Traceback" not in res.output
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--kp", "2000"], "gains: give --kd, --kf, --ki (or a problem file with a [gains] table)"),
+        ([*GAINS, "--lambda-max", "6"], "plant bounds: give a PROBLEM.toml or both --lambda-max and --phi"),
+        ([*GAINS, "--lambda-max", "6", "--phi", "4", "--k-min", "1e4"],
+         "stiffness range: give both --k-min and --k-max"),
+    ],
+    ids=["partial-gains", "half-bounds", "half-stiffness"],
+)
+@pytest.mark.parametrize("command", ["check", "repair"])
+def test_check_and_repair_refuse_incomplete_flags_with_one_message(command, args, message):
+    """Without a problem file, the flags alone must give the gains, the bounds and a whole range."""
+    if "--lambda-max" not in args:
+        args = [*args, "--lambda-max", "6", "--phi", "4"]
+    res = runner.invoke(app, [command, *args])
+    assert res.exit_code == 2, res.output
+    assert res.output.startswith(f"error: {message}") and "Traceback" not in res.output
+
+
+def test_report_refuses_a_partial_gain_set_without_a_gains_table():
+    res = runner.invoke(app, ["report", "--kp", "5", "--quiet"])
+    assert res.exit_code == 2
+    assert "gains: give --kd, --kf, --ki (or a problem file with a [gains] table)" in res.output
+
+
+def test_envelope_and_simulate_share_the_gain_and_controller_flags():
+    """envelope takes the gain flags and the [controller] flags with the same help as simulate."""
+    cmds = _commands()
+    shared = GAIN_FLAGS | {"--integral", "--integral-limit", "--contact-threshold", "--quiet"}
+    helps = {name: {o: p.help for p in cmds[name].params for o in p.opts if o in shared}
+             for name in ("envelope", "simulate", "check")}
+    assert set(helps["envelope"]) == shared and helps["envelope"] == helps["simulate"]
+    assert all(helps["envelope"][o] == helps["check"][o] for o in GAIN_FLAGS | {"--quiet"})
+    assert not BOUND_FLAGS & {o for p in cmds["envelope"].params for o in p.opts}
+
+
+def test_override_flags_gives_the_command_one_overrides_value():
+    """The decorator puts the flags in the signature (in place of ``flags``) and packs them."""
+    seen = {}
+
+    @override_flags(gains=False)
+    def command(first: int = 0, flags: Overrides = Overrides(), last: int = 0) -> None:  # noqa: B008
+        seen.update(first=first, flags=flags, last=last)
+
+    mini = typer.Typer()
+    mini.command()(command)
+    mini.command("other")(lambda: None)  # two commands: typer then takes the command name
+    res = runner.invoke(mini, ["command", "--first", "1", "--phi", "4", "--k-min", "1", "--k-max", "2",
+                               "--last", "3"])
+    assert res.exit_code == 0, res.output
+    assert seen == {"first": 1, "last": 3, "flags": Overrides(phi=4.0, k_min=1.0, k_max=2.0)}
+    res = runner.invoke(mini, ["command", "--kp", "1"])  # gains=False: no gain flags
+    assert res.exit_code == 2
+    help_text = runner.invoke(mini, ["command", "--help"]).output
+    order = [help_text.index(o) for o in ("--first", "--lambda-max", "--k-max", "--last")]
+    assert order == sorted(order)
 
 
 def test_report_without_arguments_writes_lyapforce_report(tmp_path, monkeypatch):

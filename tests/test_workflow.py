@@ -69,7 +69,8 @@ def _outputs(file: Path | None, monkeypatch: pytest.MonkeyPatch, tmp_path: Path)
     out["report certificate"] = (dataclasses.asdict(g), job.check.certificate.rho)
     # What the report command prints is the job's design.
     assert (
-        f"gains k_P = {g.kp:.6g} N/m, k_D = {g.kd:.6g} N·s/m, k_F = {g.kf:.6g}, k_I = {g.ki:.6g} 1/s (certified)"
+        f"gains k_P = {g.kp:.6g} N/m, k_D = {g.kd:.6g} N·s/m, k_F = {g.kf:.6g}, k_I = {g.ki:.6g} 1/s "
+        f"({job.design.source}, certified)"
         in result.stdout
     )
     return out

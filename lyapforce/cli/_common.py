@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import inspect
 import json
 import os
 import sys
 import warnings
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
@@ -16,15 +18,16 @@ import numpy as np
 import typer
 
 from .._io import OutputError
-from ..errors import LyapforceError, SolverInaccurateWarning, interrupted
-from ..format import fmt
-from ..spec import Problem, default_problem, load_problem, to_dict
+from ..errors import LyapforceError, SolverInaccurateWarning, SpecError, interrupted
+from ..format import fmt, fmt_interval
+from ..spec import Gains, PlantBounds, Problem, default_problem, load_problem, to_dict
 
 __all__ = [
     "guarded", "emit_json", "fail", "load_problem_arg", "output_path", "USAGE_ERROR", "INTERRUPTED",
     "BROKEN_PIPE", "num", "ProblemArg", "KpOpt", "KdOpt", "KfOpt", "KiOpt", "LambdaMaxOpt", "PhiOpt",
-    "LambdaMinOpt", "KMinOpt", "KMaxOpt", "JsonFlag", "QuietFlag", "gain_flags", "with_overrides",
-    "bound_flags_given", "design_json", "stage",
+    "LambdaMinOpt", "KMinOpt", "KMaxOpt", "JsonFlag", "QuietFlag", "IntegralOpt", "IntegralLimitOpt",
+    "ContactThresholdOpt", "INTEGRAL_HELP", "Overrides", "override_flags", "design_json", "stage", "gains_text", "design_gains_text", "rows_text",
+    "bounds_text", "rho_window_text",    "GAIN_TEXT",
 ]
 
 #: Exit code for usage and input errors (bad flags, bad values, bad files).
@@ -217,8 +220,6 @@ def output_path(path: Path | None, field: str, suffixes: tuple[str, ...]) -> Pat
     """
     if path is None:
         return None
-    from ..errors import SpecError
-
     if path.suffix.lower() not in suffixes:
         raise SpecError(field, f"cannot write {str(path)!r}: use a file name ending in {' or '.join(suffixes)}.")
     parent = path.parent if str(path.parent) else Path(".")
@@ -264,95 +265,243 @@ KMaxOpt = Annotated[float | None, typer.Option("--k-max", help="Largest environm
 JsonFlag = Annotated[bool, typer.Option("--json", help="Print the result as JSON.")]
 QuietFlag = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bars or notes.")]
 
+# The [controller] flags of simulate and envelope.
+INTEGRAL_HELP = (
+    "Force integral in free space: always (as printed in (16)), in_contact (only while the "
+    "measured force exceeds the threshold), clamped (|integral| <= --integral-limit). In "
+    "contact all three are the law (16): the steady state (12)-(13) is unchanged."
+)
+IntegralOpt = Annotated[str | None, typer.Option("--integral", help=INTEGRAL_HELP)]
+IntegralLimitOpt = Annotated[
+    float | None, typer.Option("--integral-limit", help="Clamp of the integral, N s (integral = clamped).")
+]
+ContactThresholdOpt = Annotated[
+    float | None, typer.Option("--contact-threshold", help="Force threshold of in_contact, N (default f_d/10).")
+]
 
-def gain_flags(kp: float | None, kd: float | None, kf: float | None, ki: float | None) -> dict[str, float]:
-    """The gains given on the command line, ``{"kp": ...}`` for those present.
+#: Each gain's key, printed name and unit.
+GAIN_TEXT = (("kp", "k_P", "N/m"), ("kd", "k_D", "N·s/m"), ("kf", "k_F", ""), ("ki", "k_I", "1/s"))
 
-    Parameters
-    ----------
-    kp, kd, kf, ki : float or None
-        The ``--kp``, ``--kd``, ``--kf``, ``--ki`` flags (None: not given).
-
-    Returns
-    -------
-    dict of str to float
-    """
-    return {k: float(v) for k, v in (("kp", kp), ("kd", kd), ("kf", kf), ("ki", ki)) if v is not None}
-
-
-def bound_flags_given(lambda_max: float | None, phi: float | None, lambda_min: float | None) -> bool:
-    """Whether any bound override was given.
-
-    Parameters
-    ----------
-    lambda_max, phi, lambda_min : float or None
-        The ``--lambda-max``, ``--phi``, ``--lambda-min`` flags (None: not given).
-
-    Returns
-    -------
-    bool
-    """
-    return any(v is not None for v in (lambda_max, phi, lambda_min))
+#: The gain flags, in ``--help`` order: (parameter name, declaration).
+_GAIN_FLAGS = (("kp", KpOpt), ("kd", KdOpt), ("kf", KfOpt), ("ki", KiOpt))
+#: The bound and stiffness flags, in ``--help`` order.
+_BOUND_FLAGS = (
+    ("lambda_max", LambdaMaxOpt), ("phi", PhiOpt), ("lambda_min", LambdaMinOpt),
+    ("k_min", KMinOpt), ("k_max", KMaxOpt),
+)
 
 
-def with_overrides(
-    problem: Problem,
-    *,
-    lambda_max: float | None = None,
-    phi: float | None = None,
-    lambda_min: float | None = None,
-    k_min: float | None = None,
-    k_max: float | None = None,
-) -> Problem:
-    """The problem with the bound and stiffness flags put in place of its own values.
+@dataclass(frozen=True)
+class Overrides:
+    """The gain, bound and stiffness flags of one command line (None: not given).
 
-    Bound flags replace the problem's ``[bounds]`` table (the robot, if any, is then only
-    simulated, not bounded); a bound not given is taken from the table, and without a table
-    both ``--lambda-max`` and ``--phi`` are needed. ``--k-min``/``--k-max`` replace the
-    environment's stiffness range and come together.
+    A command declares one parameter ``flags: Overrides`` and the :func:`override_flags`
+    decorator gives it the flags themselves, so that every analysis command has the same
+    names, help and rules for them.
 
     Parameters
     ----------
-    problem : Problem
-        The problem as read.
+    kp, kd, kf, ki : float, optional
+        ``--kp``, ``--kd`` (N·s/m), ``--kf``, ``--ki`` (1/s); ``kp`` in N/m.
     lambda_max, phi, lambda_min : float, optional
-        Bound flags, kg.
+        ``--lambda-max``, ``--phi``, ``--lambda-min``, kg.
     k_min, k_max : float, optional
-        Stiffness range flags, N/m.
+        ``--k-min``, ``--k-max``, N/m.
+    """
+
+    kp: float | None = None
+    kd: float | None = None
+    kf: float | None = None
+    ki: float | None = None
+    lambda_max: float | None = None
+    phi: float | None = None
+    lambda_min: float | None = None
+    k_min: float | None = None
+    k_max: float | None = None
+
+    def gains(self) -> dict[str, float]:
+        """The gains given, ``{"kp": ...}`` for those present.
+
+        Returns
+        -------
+        dict of str to float
+        """
+        return {k: float(getattr(self, k)) for k, _ in _GAIN_FLAGS if getattr(self, k) is not None}
+
+    def gains_over(self, table: Gains | None, purpose: str) -> Gains:
+        """A full gain set: the flags given, the rest from ``table`` (a problem's ``[gains]``).
+
+        Parameters
+        ----------
+        table : Gains, optional
+            The gains the flags complete (None: the flags must give all four).
+        purpose : str
+            What the gains are for, for the message (``"the gains to check"``).
+
+        Returns
+        -------
+        Gains
+
+        Raises
+        ------
+        SpecError
+            When a gain is in neither, naming the missing flags.
+        """
+        given = {**({} if table is None else to_dict(table)), **self.gains()}
+        missing = [f"--{k}" for k, _ in _GAIN_FLAGS if k not in given]
+        if missing:
+            raise SpecError("gains", f"give {', '.join(missing)} (or a problem file with a [gains] table): {purpose}.")
+        return Gains(**given)
+
+    def bounds_given(self) -> bool:
+        """Whether any bound flag (``--lambda-max``, ``--phi``, ``--lambda-min``) was given.
+
+        Returns
+        -------
+        bool
+        """
+        return any(v is not None for v in (self.lambda_max, self.phi, self.lambda_min))
+
+    def stiffness(self) -> tuple[float, float] | None:
+        """The ``--k-min``/``--k-max`` range, N/m (None: neither given).
+
+        Returns
+        -------
+        (float, float) or None
+
+        Raises
+        ------
+        SpecError
+            When only one of them is given.
+        """
+        if (self.k_min is None) != (self.k_max is None):
+            raise SpecError(
+                "stiffness range",
+                "give both --k-min and --k-max (N/m); for a single stiffness give the same value twice.",
+            )
+        return None if self.k_min is None else (float(self.k_min), float(self.k_max))  # type: ignore[arg-type]
+
+    def plant_bounds(self) -> PlantBounds:
+        """The bounds given by the flags alone (no problem file), validated.
+
+        Returns
+        -------
+        PlantBounds
+
+        Raises
+        ------
+        SpecError
+            When ``--lambda-max`` or ``--phi`` is missing.
+        """
+        if self.lambda_max is None or self.phi is None:
+            raise SpecError("plant bounds", "give a PROBLEM.toml or both --lambda-max and --phi (kg).")
+        return PlantBounds(lambda_max=self.lambda_max, phi=self.phi, lambda_min=self.lambda_min)
+
+    def apply(self, problem: Problem) -> Problem:
+        """The problem with the bound and stiffness flags put in place of its own values.
+
+        Bound flags replace the problem's ``[bounds]`` table (the robot, if any, is then only
+        simulated, not bounded); a bound not given is taken from the table, and without a table
+        both ``--lambda-max`` and ``--phi`` are needed. ``--k-min``/``--k-max`` replace the
+        environment's stiffness range and come together. The gain flags are not applied:
+        each command says how they combine with the problem's ``[gains]``.
+
+        Parameters
+        ----------
+        problem : Problem
+            The problem as read.
+
+        Returns
+        -------
+        Problem
+            Validated again by its constructor (a bad value names its flag's field).
+
+        Raises
+        ------
+        SpecError
+            Half a stiffness range, or bounds missing λ_M or Φ.
+        """
+        from dataclasses import replace
+
+        stiffness = self.stiffness()
+        if stiffness is not None:
+            env = replace(problem.environment, stiffness_min=stiffness[0], stiffness_max=stiffness[1])
+            problem = replace(problem, environment=env)
+        if self.bounds_given():
+            table = problem.bounds
+
+            def pick(flag: float | None, name: str) -> float | None:
+                return flag if flag is not None else (None if table is None else getattr(table, name))
+
+            lm, ph = pick(self.lambda_max, "lambda_max"), pick(self.phi, "phi")
+            if lm is None or ph is None:
+                raise SpecError(
+                    "--lambda-max/--phi", "give both (or a problem file with a [bounds] table to take the other from)."
+                )
+            bounds = PlantBounds(lambda_max=lm, phi=ph, lambda_min=pick(self.lambda_min, "lambda_min"),
+                                 source="command line")
+            problem = replace(problem, bounds=bounds)
+        return problem
+
+    def load(self, path: Path | None) -> Problem:
+        """The problem named on the command line (:func:`load_problem_arg`) with :meth:`apply`.
+
+        Parameters
+        ----------
+        path : Path, optional
+            The problem file (None: the built-in default).
+
+        Returns
+        -------
+        Problem
+        """
+        return self.apply(load_problem_arg(path))
+
+
+def override_flags(*, gains: bool = True, bounds: bool = True) -> Callable[[F], F]:
+    """Give a command the shared override flags in place of its ``flags: Overrides`` parameter.
+
+    The flags take the place of that parameter in the command's signature (and so in its
+    ``--help``); the command receives them as one :class:`Overrides`.
+
+    Parameters
+    ----------
+    gains : bool
+        Declare ``--kp --kd --kf --ki``.
+    bounds : bool
+        Declare ``--lambda-max --phi --lambda-min --k-min --k-max``.
 
     Returns
     -------
-    Problem
-        Validated again by its constructor (a bad value names its flag's field).
-
-    Raises
-    ------
-    SpecError
-        Half a stiffness range, or bounds missing λ_M or Φ.
+    callable
+        The decorator.
     """
-    from dataclasses import replace
+    declared = (_GAIN_FLAGS if gains else ()) + (_BOUND_FLAGS if bounds else ())
 
-    from ..errors import SpecError
-    from ..spec import PlantBounds
+    def decorate(fn: F) -> F:
+        sig = inspect.signature(fn, eval_str=True)
+        if "flags" not in sig.parameters:
+            raise TypeError(f"{fn.__name__} has no `flags: Overrides` parameter")
+        flag_params = [
+            inspect.Parameter(name, inspect.Parameter.POSITIONAL_OR_KEYWORD, default=None, annotation=ann)
+            for name, ann in declared
+        ]
+        params: list[inspect.Parameter] = []
+        for p in sig.parameters.values():
+            params.extend(flag_params if p.name == "flags" else [p])
 
-    if (k_min is None) != (k_max is None):
-        raise SpecError(
-            "--k-min/--k-max",
-            "give both (the stiffness range, N/m); for a single stiffness give the same value twice.",
-        )
-    if k_min is not None:
-        problem = replace(problem, environment=replace(problem.environment, stiffness_min=k_min, stiffness_max=k_max))
-    if bound_flags_given(lambda_max, phi, lambda_min):
-        table = problem.bounds
-        lm = lambda_max if lambda_max is not None else (None if table is None else table.lambda_max)
-        ph = phi if phi is not None else (None if table is None else table.phi)
-        if lm is None or ph is None:
-            raise SpecError(
-                "--lambda-max/--phi", "give both (or a problem file with a [bounds] table to take the other from)."
-            )
-        lmin = lambda_min if lambda_min is not None else (None if table is None else table.lambda_min)
-        problem = replace(problem, bounds=PlantBounds(lambda_max=lm, phi=ph, lambda_min=lmin, source="command line"))
-    return problem
+        @functools.wraps(fn)
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            given = {name: kwargs.pop(name, None) for name, _ in declared}
+            return fn(*args, flags=Overrides(**given), **kwargs)
+
+        wrapper.__signature__ = sig.replace(parameters=params)  # type: ignore[attr-defined]
+        wrapper.__annotations__ = {p.name: p.annotation for p in params if p.annotation is not p.empty}
+        if sig.return_annotation is not sig.empty:
+            wrapper.__annotations__["return"] = sig.return_annotation
+        return wrapper  # type: ignore[return-value]
+
+    return decorate
 
 
 def design_json(run: Any) -> dict[str, Any]:
@@ -384,3 +533,84 @@ def design_json(run: Any) -> dict[str, Any]:
         "sample_period_status": str(run.sample_period),
         "sampled": None if run.sampled is None else to_dict(run.sampled),
     }
+
+
+def gains_text(gains: Gains) -> str:
+    """A gain set as the command line prints it: ``k_P = 2000 N/m, k_D = 200 N·s/m, k_F = 1, k_I = 5 1/s``.
+
+    Parameters
+    ----------
+    gains : Gains
+        The gains.
+
+    Returns
+    -------
+    str
+    """
+    return ", ".join(f"{name} = {num(getattr(gains, key), unit)}" for key, name, unit in GAIN_TEXT)
+
+
+def design_gains_text(run: Any, certified: bool | None = None) -> str:
+    """A design's gains with where they came from and the verdict: ``k_P = … 1/s (tuned, certified)``.
+
+    Parameters
+    ----------
+    run : Design
+        The design (:func:`lyapforce.workflow.design`).
+    certified : bool, optional
+        The verdict to state (default: the design's own; the main job's also counts the
+        certificate's numpy re-check).
+
+    Returns
+    -------
+    str
+    """
+    ok = run.certified if certified is None else certified
+    return f"{gains_text(run.gains)} ({run.source}, {'certified' if ok else 'NOT certified'})"
+
+
+def rows_text(rows: list[tuple[str, str]]) -> str:
+    """``name  value`` lines, the values aligned in one column.
+
+    Parameters
+    ----------
+    rows : list of (str, str)
+        Names and values.
+
+    Returns
+    -------
+    str
+    """
+    width = max(len(name) for name, _ in rows)
+    return "\n".join(f"{name.ljust(width)}  {value}" for name, value in rows)
+
+
+def bounds_text(bounds: PlantBounds) -> str:
+    """Plant bounds as the command line prints them: ``λ_M = 6 kg, Φ = 4 kg, λ_m = 2 kg``.
+
+    Parameters
+    ----------
+    bounds : PlantBounds
+        The bounds (λ_m printed when known).
+
+    Returns
+    -------
+    str
+    """
+    text = f"λ_M = {num(bounds.lambda_max, 'kg')}, Φ = {num(bounds.phi, 'kg')}"
+    return text if bounds.lambda_min is None else f"{text}, λ_m = {num(bounds.lambda_min, 'kg')}"
+
+
+def rho_window_text(interval: tuple[float, float] | None) -> str:
+    """The ρ window of (41)–(43) as the command line prints it: ``(0.5, 12) 1/s`` or ``empty``.
+
+    Parameters
+    ----------
+    interval : (float, float) or None
+        The open window, 1/s (None: empty).
+
+    Returns
+    -------
+    str
+    """
+    return fmt_interval(interval, 6, unit="1/s", plain=True)

@@ -14,25 +14,18 @@ import typer
 
 from ..spec import to_dict
 from ._common import (
-    KdOpt,
-    KfOpt,
-    KiOpt,
-    KMaxOpt,
-    KMinOpt,
-    KpOpt,
-    LambdaMaxOpt,
-    LambdaMinOpt,
-    PhiOpt,
+    Overrides,
     ProblemArg,
     QuietFlag,
+    design_gains_text,
     design_json,
     emit_json,
     guarded,
-    load_problem_arg,
     num,
     output_path,
+    override_flags,
+    rows_text,
     stage,
-    with_overrides,
 )
 from .simulate import resolve_gains
 
@@ -50,12 +43,10 @@ def print_campaign(result: Any, choice: Any) -> None:
         Where the gains came from.
     """
     s = result.summary
-    g = result.gains
-    cert = "certified" if choice.certified else "NOT certified"
     where = result.scheduler if result.workers == 0 else f"{result.scheduler}, {result.workers} workers"
     rows = [
         ("runs", f"{s.runs} ({result.scenario}, {result.controller}, {num(result.duration)} s each) on {where}"),
-        ("gains", f"k_P = {num(g.kp)} N/m, k_D = {num(g.kd)} N·s/m, k_F = {num(g.kf)}, k_I = {num(g.ki)} 1/s ({choice.source}, {cert})"),
+        ("gains", design_gains_text(choice)),
         ("varied", f"k log-uniform in [k_min, k_max], tilt <= {num(result.uncertainty.tilt_max_deg)} deg, "
                    f"payload <= {num(result.uncertainty.payload_max)} kg, start offset x "
                    f"{result.uncertainty.start_offset_range}"),
@@ -70,11 +61,11 @@ def print_campaign(result: Any, choice: Any) -> None:
         ("deepest penetration", num(s.worst_max_penetration, "m", 4)),
         ("wall time", num(result.wall_time, "s", 4)),
     ]
-    width = max(len(r[0]) for r in rows)
-    typer.echo("\n".join(f"{a.ljust(width)}  {b}" for a, b in rows))
+    typer.echo(rows_text(rows))
 
 
 @guarded
+@override_flags()
 def campaign_command(
     problem: ProblemArg = None,
     runs: Annotated[int, typer.Option("--runs", min=1, help="Number of runs.")] = 100,
@@ -88,15 +79,7 @@ def campaign_command(
     controller: Annotated[str, typer.Option("--controller", help="paper or full.")] = "paper",
     duration: Annotated[float | None, typer.Option("--duration", help="Simulated time of each run, s.")] = None,
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the sampled uncertainty (>= 0).")] = 0,
-    kp: KpOpt = None,
-    kd: KdOpt = None,
-    kf: KfOpt = None,
-    ki: KiOpt = None,
-    lambda_max: LambdaMaxOpt = None,
-    phi: PhiOpt = None,
-    lambda_min: LambdaMinOpt = None,
-    k_min: KMinOpt = None,
-    k_max: KMaxOpt = None,
+    flags: Overrides = Overrides(),  # noqa: B008 - the override flags (override_flags)
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary and every run as JSON.")] = False,
     plot: Annotated[Path | None, typer.Option("--plot", help="Save the campaign figure (.png or .svg).")] = None,
     quiet: QuietFlag = False,
@@ -106,8 +89,7 @@ def campaign_command(
         from ..campaign import run_campaign
 
     output_path(plot, "--plot", (".png", ".svg"))
-    prob = with_overrides(load_problem_arg(problem), lambda_max=lambda_max, phi=phi,
-                          lambda_min=lambda_min, k_min=k_min, k_max=k_max)
+    prob = flags.load(problem)
     from ..simulate import simulation_problem
 
     prob, sim_note = simulation_problem(prob)
@@ -119,7 +101,7 @@ def campaign_command(
     if scheduler is not None:
         scheduler_address(scheduler)  # and a malformed --scheduler
     show = False if quiet else None
-    choice = resolve_gains(prob, {"kp": kp, "kd": kd, "kf": kf, "ki": ki}, show_progress=show)
+    choice = resolve_gains(prob, flags, show_progress=show)
     res = run_campaign(
         prob, choice.gains, runs=runs, rho=choice.rho, scheduler=scheduler, workers=workers,
         seed=seed, scenario=scenario, controller=controller, duration=duration, show_progress=show,

@@ -14,30 +14,21 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from ..format import gain_flags_text
-from ..spec import Gains, PlantBounds, positive_number, to_dict
+from ..spec import positive_number, to_dict
 from ..status import LINEAR_SEARCH_ANY_SPD, BoundsKind, theorem_scope
-from ..workflow import GAIN_NAMES, problem_bounds
+from ..workflow import problem_bounds
 from ._common import (
     JsonFlag,
-    KdOpt,
-    KfOpt,
-    KiOpt,
-    KMaxOpt,
-    KMinOpt,
-    KpOpt,
-    LambdaMaxOpt,
-    LambdaMinOpt,
-    PhiOpt,
+    Overrides,
     ProblemArg,
     QuietFlag,
-    bound_flags_given,
+    bounds_text,
     emit_json,
-    fail,
-    gain_flags,
+    gains_text,
     guarded,
-    load_problem_arg,
     num,
-    with_overrides,
+    override_flags,
+    rho_window_text,
 )
 
 if TYPE_CHECKING:  # the conditions are imported when the command runs, not for --help
@@ -77,13 +68,11 @@ def render_check(res: CheckResult) -> str:
     """
     g, b = res.gains, res.bounds
     lines = [
-        f"gains: k_P = {num(g.kp)} N/m, k_D = {num(g.kd)} N·s/m, k_F = {num(g.kf)}, k_I = {num(g.ki)} 1/s",
-        f"bounds: λ_M = {num(b.lambda_max)} kg, Φ = {num(b.phi)} kg"
-        + ("" if b.lambda_min is None else f", λ_m = {num(b.lambda_min)} kg"),
+        f"gains: {gains_text(g)}",
+        f"bounds: {bounds_text(b)}",
         "",
         f"verdict: {'CERTIFIED' if res.certified else 'NOT certified'}",
-        "ρ window: "
-        + ("empty" if res.rho_interval is None else f"({num(res.rho_interval[0])}, {num(res.rho_interval[1])}) 1/s"),
+        f"ρ window: {rho_window_text(res.rho_interval)}",
         f"ρ used: {num(res.rho)} 1/s ({res.rho_rule})",
         "",
         "eq    holds  slack                relative  condition",
@@ -207,18 +196,11 @@ def check_json(res: CheckResult) -> dict:
 
 
 @guarded
+@override_flags()
 def check_command(
     problem: ProblemArg = None,
-    kp: KpOpt = None,
-    kd: KdOpt = None,
-    kf: KfOpt = None,
-    ki: KiOpt = None,
-    lambda_max: LambdaMaxOpt = None,
-    phi: PhiOpt = None,
-    lambda_min: LambdaMinOpt = None,
+    flags: Overrides = Overrides(),  # noqa: B008 - the override flags (override_flags)
     rho: Annotated[float | None, typer.Option("--rho", help="Use this ρ (1/s) instead of the rule.")] = None,
-    k_min: KMinOpt = None,
-    k_max: KMaxOpt = None,
     as_json: JsonFlag = False,
     quiet: QuietFlag = False,
 ) -> None:
@@ -231,35 +213,16 @@ def check_command(
     Exit code: 0 when the gains are certified, 1 when they are valid input but not certified,
     2 on bad input.
     """
-    given = gain_flags(kp, kd, kf, ki)
-    bound_flags = bound_flags_given(lambda_max, phi, lambda_min)
-    if problem is None and not bound_flags:
-        fail("give a PROBLEM.toml or both --lambda-max and --phi (the plant bounds, kg).")
     if problem is None:
-        if lambda_max is None or phi is None:
-            fail("give both --lambda-max and --phi (the plant bounds, kg), or a PROBLEM.toml.")
-        bounds = PlantBounds(lambda_max=lambda_max, phi=phi, lambda_min=lambda_min)
-        kind = BoundsKind.GIVEN
-        if (k_min is None) != (k_max is None):
-            fail("give both --k-min and --k-max (the stiffness range, N/m); for a single stiffness give the same value twice.")
-        stiffness = None if k_min is None else (k_min, k_max)
-        table = None
+        bounds, kind, stiffness, table = flags.plant_bounds(), BoundsKind.GIVEN, flags.stiffness(), None
     else:
-        prob = with_overrides(load_problem_arg(problem), lambda_max=lambda_max, phi=phi,
-                              lambda_min=lambda_min, k_min=k_min, k_max=k_max)
+        prob = flags.load(problem)
         pb = problem_bounds(prob, show_progress=False if (quiet or as_json) else None)
-        bounds, kind = pb.plant, pb.kind
-        env = prob.environment
-        stiffness = (env.stiffness_min, env.stiffness_max)
-        table = prob.gains
+        bounds, kind, table = pb.plant, pb.kind, prob.gains
+        stiffness = (prob.environment.stiffness_min, prob.environment.stiffness_max)
         if rho is None:
             rho = prob.design.rho
-    if table is not None:
-        given = {**to_dict(table), **given}
-    missing = [f"--{k}" for k in GAIN_NAMES if k not in given]
-    if missing:
-        fail(f"give {', '.join(missing)} (or a problem file with a [gains] table): the gains to check.")
-    gains = Gains(**given)
+    gains = flags.gains_over(table, "the gains to check")
     rho = None if rho is None else positive_number("--rho", rho, unit="1/s")
     from ..conditions import check  # imported when the command runs, not for --help
 

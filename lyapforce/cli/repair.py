@@ -13,28 +13,19 @@ from typing import Annotated
 import typer
 
 from ..errors import SolverInaccurateWarning
-from ..spec import Gains, PlantBounds, load_problem, to_dict
+from ..spec import to_dict
 from ..synthesis import REPAIR_DISTANCE, RepairResult, repair
-from ..workflow import GAIN_NAMES, problem_bounds
+from ..workflow import problem_bounds
 from ._common import (
+    GAIN_TEXT,
     JsonFlag,
-    KdOpt,
-    KfOpt,
-    KiOpt,
-    KMaxOpt,
-    KMinOpt,
-    KpOpt,
-    LambdaMaxOpt,
-    LambdaMinOpt,
-    PhiOpt,
+    Overrides,
     ProblemArg,
     QuietFlag,
     emit_json,
-    fail,
-    gain_flags,
     guarded,
     num,
-    with_overrides,
+    override_flags,
 )
 
 __all__ = ["register", "render_repair", "repair_command"]
@@ -61,7 +52,7 @@ def render_repair(res: RepairResult) -> str:
     if res.note:
         lines.append(res.note)
     lines += ["", "gain   before          after           relative change"]
-    unit = {"kp": "N/m", "kd": "N·s/m", "kf": "", "ki": "1/s"}
+    unit = {key: u for key, _, u in GAIN_TEXT}
     for c in res.changes:
         rel = f"{100 * c.relative_change:+.3g} %" + (" (of 1+k_F)" if c.name == "kf" else "")
         lines.append(
@@ -89,17 +80,10 @@ def render_repair(res: RepairResult) -> str:
 
 
 @guarded
+@override_flags()
 def repair_command(
     problem: ProblemArg = None,
-    kp: KpOpt = None,
-    kd: KdOpt = None,
-    kf: KfOpt = None,
-    ki: KiOpt = None,
-    lambda_max: LambdaMaxOpt = None,
-    phi: PhiOpt = None,
-    lambda_min: LambdaMinOpt = None,
-    k_min: KMinOpt = None,
-    k_max: KMaxOpt = None,
+    flags: Overrides = Overrides(),  # noqa: B008 - the override flags (override_flags)
     robustness: Annotated[float | None, typer.Option(
         "--robustness",
         help="Certify with λ_M and Φ times this (>= 1); default: the problem's design.robustness_min, else 1.",
@@ -114,31 +98,16 @@ def repair_command(
     the problem's [bounds] or those computed from its robot and workspace; the problem's
     limits and stiffness range are used too.
     """
-    given = gain_flags(kp, kd, kf, ki)
-    limits = None
-    stiffness = None
-    if problem is not None:
-        prob = with_overrides(load_problem(problem), lambda_max=lambda_max, phi=phi,
-                              lambda_min=lambda_min, k_min=k_min, k_max=k_max)
+    if problem is None:
+        bounds, limits, stiffness, table = flags.plant_bounds(), None, flags.stiffness(), None
+    else:
+        prob = flags.load(problem)
         bounds = problem_bounds(prob, show_progress=False if (quiet or as_json) else None).plant
-        limits = prob.limits
+        limits, table = prob.limits, prob.gains
         stiffness = (prob.environment.stiffness_min, prob.environment.stiffness_max)
         if robustness is None:
             robustness = prob.design.robustness_min
-        if prob.gains is not None:
-            given = {**to_dict(prob.gains), **given}
-    else:
-        if lambda_max is None or phi is None:
-            fail("give a PROBLEM.toml or both --lambda-max and --phi.")
-        bounds = PlantBounds(lambda_max=lambda_max, phi=phi, lambda_min=lambda_min)
-        if (k_min is None) != (k_max is None):
-            fail("give both --k-min and --k-max (the stiffness range, N/m); for a single stiffness give the same value twice.")
-        if k_min is not None and k_max is not None:
-            stiffness = (k_min, k_max)
-    missing = [f"--{k}" for k in GAIN_NAMES if k not in given]
-    if missing:
-        fail(f"give {', '.join(missing)} (or a problem file with a [gains] table): the gains to repair.")
-    gains = Gains(**given)
+    gains = flags.gains_over(table, "the gains to repair")
     with warnings.catch_warnings():
         if not as_json:  # the text below states it, with its notes: one warning, not two
             warnings.simplefilter("ignore", SolverInaccurateWarning)

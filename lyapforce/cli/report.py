@@ -15,24 +15,14 @@ from typing import Annotated
 import typer
 
 from ._common import (
-    KdOpt,
-    KfOpt,
-    KiOpt,
-    KMaxOpt,
-    KMinOpt,
-    KpOpt,
-    LambdaMaxOpt,
-    LambdaMinOpt,
-    PhiOpt,
+    Overrides,
     ProblemArg,
     QuietFlag,
-    gain_flags,
+    design_gains_text,
     guarded,
-    load_problem_arg,
-    num,
     output_path,
+    override_flags,
     stage,
-    with_overrides,
 )
 
 __all__ = ["register", "report_command", "report_command_line", "DEFAULT_REPORT_DIR"]
@@ -77,6 +67,7 @@ def report_command_line(
 
 
 @guarded
+@override_flags()
 def report_command(
     problem: ProblemArg = None,
     out: Annotated[
@@ -88,15 +79,7 @@ def report_command(
     ] = None,
     html: Annotated[Path | None, typer.Option("--html", help="Write only the HTML report, to this file.")] = None,
     pdf: Annotated[Path | None, typer.Option("--pdf", help="Write only the PDF report, to this file.")] = None,
-    kp: KpOpt = None,
-    kd: KdOpt = None,
-    kf: KfOpt = None,
-    ki: KiOpt = None,
-    lambda_max: LambdaMaxOpt = None,
-    phi: PhiOpt = None,
-    lambda_min: LambdaMinOpt = None,
-    k_min: KMinOpt = None,
-    k_max: KMaxOpt = None,
+    flags: Overrides = Overrides(),  # noqa: B008 - the override flags (override_flags)
     quick: Annotated[
         bool, typer.Option("--quick", help="Short simulations, a tiny campaign, a coarse region (previews).")
     ] = False,
@@ -119,17 +102,11 @@ def report_command(
     with stage("report: loading the libraries", quiet):
         from ..job import run_job
 
-    prob = with_overrides(load_problem_arg(problem), lambda_max=lambda_max, phi=phi,
-                          lambda_min=lambda_min, k_min=k_min, k_max=k_max)
-    given = gain_flags(kp, kd, kf, ki)
-    if given:
+    prob = flags.load(problem)
+    if flags.gains():  # the flags replace the problem's [gains] (given gains: the report checks them)
         from dataclasses import replace
 
-        from ..spec import Gains, to_dict
-
-        if len(given) < 4 and prob.gains is None:
-            raise SpecError("--kp/--kd/--kf/--ki", "give all four gains, or a problem file with a [gains] table to complete them.")
-        prob = replace(prob, gains=Gains(**{**(to_dict(prob.gains) if prob.gains else {}), **given}))
+        prob = replace(prob, gains=flags.gains_over(prob.gains, "the gains to report on"))
     source = "built-in default" if problem is None else str(problem)
     job = run_job(
         prob,
@@ -148,12 +125,7 @@ def report_command(
         files = write_report_files(job, html=html, pdf=pdf)
         paths = [p for p in (files.html, files.pdf) if p is not None]
     if not quiet:
-        verdict = "certified" if job.certified else "NOT certified"
-        g = job.design.gains
-        typer.echo(
-            f"{job.problem.name}: gains k_P = {num(g.kp)} N/m, k_D = {num(g.kd)} N·s/m, k_F = {num(g.kf)}, "
-            f"k_I = {num(g.ki)} 1/s ({verdict})"
-        )
+        typer.echo(f"{job.problem.name}: gains {design_gains_text(job.design, job.certified)}")
         for path in paths:
             typer.echo(f"wrote {path}")
 

@@ -18,42 +18,24 @@ from ..format import fmt_vec
 from ..spec import Gains, Problem
 from ..workflow import GAIN_NAMES, Design, design
 from ._common import (
-    KdOpt,
-    KfOpt,
-    KiOpt,
-    KMaxOpt,
-    KMinOpt,
-    KpOpt,
-    LambdaMaxOpt,
-    LambdaMinOpt,
-    PhiOpt,
+    ContactThresholdOpt,
+    IntegralLimitOpt,
+    IntegralOpt,
+    Overrides,
     ProblemArg,
     QuietFlag,
+    design_gains_text,
     design_json,
     emit_json,
     guarded,
-    load_problem_arg,
     num,
     output_path,
+    override_flags,
+    rows_text,
     stage,
-    with_overrides,
 )
 
-__all__ = ["register", "simulate_command", "resolve_gains", "GAIN_FLAG_HELP", "V_NOT_EVALUATED"]
-
-GAIN_FLAG_HELP = {
-    "kp": "Position gain k_P, N/m (overrides the problem's [gains] / tuned gains).",
-    "kd": "Damping k_D, N·s/m.",
-    "kf": "Proportional force gain k_F (dimensionless).",
-    "ki": "Integral force gain k_I, 1/s.",
-}
-
-
-INTEGRAL_HELP = (
-    "Force integral in free space: always (as printed in (16)), in_contact (only while the "
-    "measured force exceeds the threshold), clamped (|integral| <= --integral-limit). In "
-    "contact all three are the law (16): the steady state (12)-(13) is unchanged."
-)
+__all__ = ["register", "simulate_command", "resolve_gains", "V_NOT_EVALUATED"]
 
 
 def controller_overrides(
@@ -97,7 +79,7 @@ def controller_overrides(
     return replace(problem, controller=ControllerSpec(**{**base, **given}))
 
 
-def resolve_gains(problem: Problem, flags: dict[str, float | None], *, show_progress: bool | None = None) -> Design:
+def resolve_gains(problem: Problem, flags: Overrides, *, show_progress: bool | None = None) -> Design:
     """The design a run uses (:func:`lyapforce.workflow.design`): flags > ``[gains]`` > tuned.
 
     A partial set of flags replaces only the gains given; the others are the problem's
@@ -107,8 +89,8 @@ def resolve_gains(problem: Problem, flags: dict[str, float | None], *, show_prog
     ----------
     problem : Problem
         The problem.
-    flags : dict
-        ``{"kp": value or None, ...}`` from the command line.
+    flags : Overrides
+        The command line's flags (its gains are used here).
     show_progress : bool, optional
         Progress bar of the bounds computation.
 
@@ -116,8 +98,7 @@ def resolve_gains(problem: Problem, flags: dict[str, float | None], *, show_prog
     -------
     Design
     """
-    given = {k: float(v) for k, v in flags.items() if v is not None}
-
+    given = flags.gains()
     gains = Gains(**given) if len(given) == len(GAIN_NAMES) else (given or None)
     return design(problem, gains, show_progress=show_progress)
 
@@ -143,14 +124,11 @@ def print_summary(summary: Any, choice: Any) -> None:
     choice : Design
         Where the gains came from.
     """
-    g = summary.gains
     m = summary.metrics
-    cert = "certified" if choice.certified else "NOT certified"
     lines = [
         f"{summary.scenario} scenario, {summary.controller} controller, robot {summary.robot}, "
         f"k = {num(summary.stiffness)} N/m, T = {num(summary.sample_period)} s ({summary.integrator})",
-        f"gains ({choice.source}, {cert}): k_P = {num(g.kp)} N/m, k_D = {num(g.kd)} N·s/m, "
-        f"k_F = {num(g.kf)}, k_I = {num(g.ki)} 1/s; ρ = {num(summary.rho, '1/s')}",
+        f"gains: {design_gains_text(choice)}; ρ = {num(summary.rho, '1/s')}",
         f"predicted x_inf (12)   {_vec(summary.x_inf)} m",
         f"final x                {_vec(summary.x_final)} m",
         f"f_d = f_inf (13)       {_vec(summary.f_inf)} N",
@@ -169,14 +147,14 @@ def print_summary(summary: Any, choice: Any) -> None:
         ("diverged", f"yes, at t = {m.divergence_time:.4g} s: {m.divergence_reason}" if m.diverged else "no"),
         ("simulated / wall time", f"{summary.duration:.4g} s / {summary.wall_time:.3g} s"),
     ]
-    width = max(len(r[0]) for r in rows)
-    lines += [f"{name.ljust(width)}  {value}" for name, value in rows]
+    lines.append(rows_text(rows))
     if choice.note:
         lines.append(f"note: {choice.note}")
     typer.echo("\n".join(lines))
 
 
 @guarded
+@override_flags()
 def simulate_command(
     problem: ProblemArg = None,
     controller: Annotated[
@@ -186,15 +164,7 @@ def simulate_command(
         str,
         typer.Option("--scenario", help="contact (from rest on the plane), unplanned (from free space), setpoint (x_d steps along the plane)."),
     ] = "contact",
-    kp: KpOpt = None,
-    kd: KdOpt = None,
-    kf: KfOpt = None,
-    ki: KiOpt = None,
-    lambda_max: LambdaMaxOpt = None,
-    phi: PhiOpt = None,
-    lambda_min: LambdaMinOpt = None,
-    k_min: KMinOpt = None,
-    k_max: KMaxOpt = None,
+    flags: Overrides = Overrides(),  # noqa: B008 - the override flags (override_flags)
     duration: Annotated[float | None, typer.Option("--duration", help="Simulated time, s (default: the problem's).")] = None,
     sample_period: Annotated[
         float | None, typer.Option("--sample-period", help="Controller period T, s; 0 for continuous time.")
@@ -209,13 +179,9 @@ def simulate_command(
     delay_samples: Annotated[
         int | None, typer.Option("--delay-samples", help="Force-signal delay, samples (default the problem's).")
     ] = None,
-    integral: Annotated[str | None, typer.Option("--integral", help=INTEGRAL_HELP)] = None,
-    integral_limit: Annotated[
-        float | None, typer.Option("--integral-limit", help="Clamp of the integral, N s (integral = clamped).")
-    ] = None,
-    contact_threshold: Annotated[
-        float | None, typer.Option("--contact-threshold", help="Force threshold of in_contact, N (default f_d/10).")
-    ] = None,
+    integral: IntegralOpt = None,
+    integral_limit: IntegralLimitOpt = None,
+    contact_threshold: ContactThresholdOpt = None,
     approach_speed_limit: Annotated[
         float | None,
         typer.Option("--approach-speed-limit", help="Largest speed of the position set point, m/s (default: step)."),
@@ -230,9 +196,8 @@ def simulate_command(
         from ..simulate import SensorModel, simulate
 
     output_path(plot, "--plot", (".png", ".svg"))
-    prob = with_overrides(load_problem_arg(problem), lambda_max=lambda_max, phi=phi,
-                          lambda_min=lambda_min, k_min=k_min, k_max=k_max)
-    prob = controller_overrides(prob, integral, integral_limit, contact_threshold, approach_speed_limit)
+    prob = controller_overrides(flags.load(problem), integral, integral_limit, contact_threshold,
+                                approach_speed_limit)
     from ..simulate import simulation_problem
 
     # The sensor flags override the problem's [sensor]; checked before any tuning.
@@ -254,8 +219,7 @@ def simulate_command(
         prob.simulation.sample_period if sample_period is None else sample_period,
         continuous_step=DEFAULT_CONTINUOUS_STEP,
     )
-    choice = resolve_gains(prob, {"kp": kp, "kd": kd, "kf": kf, "ki": ki},
-                           show_progress=False if quiet else None)
+    choice = resolve_gains(prob, flags, show_progress=False if quiet else None)
     T = prob.simulation.sample_period
     if sample_period is not None and sample_period != T and not quiet:
         typer.echo(

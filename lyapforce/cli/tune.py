@@ -20,20 +20,17 @@ from ..status import LINEAR_SEARCH_ANY_SPD, BoundsKind, SamplePeriodStatus, theo
 from ..workflow import Design, design, problem_bounds
 from ._common import (
     JsonFlag,
-    KMaxOpt,
-    KMinOpt,
-    LambdaMaxOpt,
-    LambdaMinOpt,
-    PhiOpt,
+    Overrides,
     ProblemArg,
     QuietFlag,
+    bounds_text,
     design_json,
     emit_json,
     guarded,
-    load_problem_arg,
     num,
+    override_flags,
+    rho_window_text,
     stage,
-    with_overrides,
 )
 
 __all__ = ["register", "render_tune", "render_headline", "guaranteed_region", "tune_command", "tune_json",
@@ -148,9 +145,7 @@ def render_tune(run: Design, region=None) -> str:  # noqa: ANN001
         render_headline(run, roa, e_max),
         "",
         f"problem: {run.problem.name}",
-        f"bounds ({run.bounds.kind}): λ_M = {num(b.lambda_max)} kg, Φ = {num(b.phi)} kg"
-        + ("" if b.lambda_min is None else f", λ_m = {num(b.lambda_min)} kg")
-        + f"; stiffness k in [{num(kmin)}, {num(kmax)}] N/m",
+        f"bounds ({run.bounds.kind}): {bounds_text(b)}; stiffness k in [{num(kmin)}, {num(kmax)}] N/m",
         *_bounds_note(run.bounds.kind),
         "",
         "gains (certified):",
@@ -160,8 +155,7 @@ def render_tune(run: Design, region=None) -> str:  # noqa: ANN001
         f"  k_I = {num(g.ki):>12} 1/s     limits [{num(lim.ki.lo)}, {num(lim.ki.hi)}]",
         f"active limits: {', '.join(r.active_limits) if r.active_limits else 'none'}",
         "",
-        f"ρ = {num(r.rho)} 1/s; window "
-        + ("empty" if r.check.rho_interval is None else f"({num(r.check.rho_interval[0])}, {num(r.check.rho_interval[1])}) 1/s"),
+        f"ρ = {num(r.rho)} 1/s; window {rho_window_text(r.check.rho_interval)}",
         "  (the design's ρ; `lyapforce check` picks ρ by max-min relative slack — give it --rho "
         f"{num(r.rho)} to reproduce these margins)",
         f"force-loop rate ω = k_I/(1+k_F) = {num(r.force_rate)} 1/s (largest certified: {num(r.force_rate_max)} 1/s)",
@@ -193,13 +187,10 @@ def _bounds_note(kind: BoundsKind) -> list[str]:
 
 
 @guarded
+@override_flags(gains=False)
 def tune_command(
     problem: ProblemArg = None,
-    lambda_max: LambdaMaxOpt = None,
-    phi: PhiOpt = None,
-    lambda_min: LambdaMinOpt = None,
-    k_min: KMinOpt = None,
-    k_max: KMaxOpt = None,
+    flags: Overrides = Overrides(),  # noqa: B008 - the bound and stiffness flags (override_flags)
     as_json: JsonFlag = False,
     quiet: QuietFlag = False,
     solver: str = typer.Option("CLARABEL", "--solver", help="CLARABEL or SCS."),
@@ -216,8 +207,7 @@ def tune_command(
     if report is not None:
         check_report_dir(report)
     problem_file = problem
-    problem = with_overrides(load_problem_arg(problem_file), lambda_max=lambda_max, phi=phi,
-                             lambda_min=lambda_min, k_min=k_min, k_max=k_max)
+    problem = flags.load(problem_file)
     if problem.gains is not None:
         # `tune` designs: a [gains] table is what it would replace (simulate, campaign and
         # report use the table's gains).
