@@ -348,7 +348,7 @@ def _success(metrics: SimulationMetrics) -> bool:
 
 CRITERIA = (
     f"not diverged, final |f_n − f_dn| ≤ {tol.FINAL_FORCE_RTOL:g} · max(f_dn, 1 N) and final "
-    f"‖x − x_inf‖ ≤ {tol.FINAL_POSITION_ATOL:g} m, with x_inf from eq. (12) for the run's own "
+    f"‖x − x∞‖ ≤ {tol.FINAL_POSITION_ATOL:g} m, with x∞ from eq. (12) for the run's own "
     "stiffness and plane"
 )
 

@@ -266,6 +266,8 @@ def test_no_internal_constant_name_in_any_output(args, as_json):
     assert res.exit_code in (0, 1), res.output
     found = set(re.findall(r"[A-Z][A-Z0-9_]{3,}", res.output)) & _constant_names()
     assert not found, (found, res.output[:2000])
+    if not as_json:  # the report's symbols x∞, f∞ in text; JSON keys stay ASCII (x_inf)
+        assert not re.search(r"\b[xf]_inf\b", res.output), res.output[:2000]
 
 
 def test_repair_states_an_inaccurate_solve_once(monkeypatch):

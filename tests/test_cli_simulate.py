@@ -97,7 +97,7 @@ def test_simulate_writes_a_figure(point_file, tmp_path, suffix):
     r = runner.invoke(app, ["simulate", str(point_file), "--duration", "0.3", "--plot", str(out), "--quiet"])
     assert r.exit_code == 0, r.output
     assert out.stat().st_size > 1000
-    assert "predicted x_inf" in r.stdout
+    assert "predicted x∞ (12)" in r.stdout and "x_inf" not in r.stdout  # the report's symbol
 
 
 def test_text_output_reports_divergence(point_file):

@@ -160,7 +160,7 @@ def bounds_command(
         None, "--max-boxes", help="--proof: budget in boxes evaluated (>= 1; default 20000)."
     ),
     x_inf: str | None = typer.Option(
-        None, "--x-inf", help="--proof: equilibrium X,Y,Z (m) whose error ball |x - x_inf| <= e_max must lie inside the box."
+        None, "--x-inf", help="--proof: equilibrium X,Y,Z (m) whose error ball ‖x − x∞‖ ≤ e_max must lie inside the box."
     ),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),

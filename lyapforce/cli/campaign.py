@@ -53,7 +53,7 @@ def print_campaign(result: Any, choice: Any) -> None:
         ("success rate", f"{100 * s.success_rate:.1f}% ({s.successes}/{s.runs}); diverged {s.diverged}, errors {s.errors}"),
         ("criteria", s.criteria),
         ("worst final force error", num(s.worst_final_force_error, "N", 4)),
-        ("worst distance to x_inf", num(s.worst_distance_to_equilibrium, "m", 4)),
+        ("worst distance to x∞ (12)", num(s.worst_distance_to_equilibrium, "m", 4)),
         ("worst tangential error", num(s.worst_final_tangential_error, "m", 4)),
         ("worst force overshoot", num(s.worst_force_overshoot, "N", 4)),
         ("worst settling time", num(s.worst_settling_time, "s", 4) + (f" ({s.unsettled} never settled)" if s.unsettled else "")),

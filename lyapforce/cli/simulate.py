@@ -129,15 +129,17 @@ def print_summary(summary: Any, choice: Any) -> None:
         f"{summary.scenario} scenario, {summary.controller} controller, robot {summary.robot}, "
         f"k = {num(summary.stiffness)} N/m, T = {num(summary.sample_period)} s ({summary.integrator})",
         f"gains: {design_gains_text(choice)}; ρ = {num(summary.rho, '1/s')}",
-        f"predicted x_inf (12)   {_vec(summary.x_inf)} m",
-        f"final x                {_vec(summary.x_final)} m",
-        f"f_d = f_inf (13)       {_vec(summary.f_inf)} N",
-        f"final f                {_vec(summary.f_final)} N",
+        rows_text([
+            ("predicted x∞ (12)", f"{_vec(summary.x_inf)} m"),
+            ("final x", f"{_vec(summary.x_final)} m"),
+            ("f_d = f∞ (13)", f"{_vec(summary.f_inf)} N"),
+            ("final f", f"{_vec(summary.f_final)} N"),
+        ]),
     ]
     rows = [
         ("final force error", num(m.final_force_error, "N", 4)),
         ("final tangential error", num(m.final_tangential_error, "m", 4)),
-        ("distance to x_inf", num(m.distance_to_equilibrium, "m", 4)),
+        ("distance to x∞ (12)", num(m.distance_to_equilibrium, "m", 4)),
         ("force overshoot", num(m.force_overshoot, "N", 4)),
         ("settling time", num(m.settling_time, "s", 4)),
         ("contact losses", num(m.contact_losses)),
