@@ -290,6 +290,14 @@ _FIELD = re.compile(r"^error: ([A-Za-z_][\w.\[\]-]*|--[\w-]+)( [^:]*)?:")
 _NAMES_A_FIELD = re.compile(r"--[a-z][\w-]*|\b(" + "|".join(k for k in problem_fields() if k) + r")\b")
 
 
+# A parse error ends with the hint `(see 'lyapforce CMD --help').`; before it, it names the option
+# or argument concerned (or says what was unexpected).
+_PARSE_HINT = re.compile(r" \(see '[^']*--help'\)\.$")
+_NAMES_PARSED = re.compile(
+    r"'--?[\w-]+'|'[A-Za-z_]+'|no such option|got unexpected extra|invalid value|does not exist", re.IGNORECASE,
+)
+
+
 def run_case(args: list[str], *, file_bytes: bytes | None = None, tmp: Path | None = None) -> str:
     """Run one case in-process and assert the contract; return its outcome label.
 
@@ -328,14 +336,18 @@ def run_case(args: list[str], *, file_bytes: bytes | None = None, tmp: Path | No
     if ours:  # lyapforce's own error: exactly one line, naming a field, option or path
         assert len(ours) == 1, f"{args}: {err}"
         line = ours[0]
+        hint = _PARSE_HINT.search(line)
+        if hint:  # a parse error of the command line (click's), printed as one line too
+            assert r.exit_code == 2, f"{args}: exit {r.exit_code}: {line}"
+            assert _NAMES_PARSED.search(line[:hint.start()]), f"{args}: {line}"  # not just the --help hint
+            return "usage error"
         named = (bool(_FIELD.match(line)) or bool(_NAMES_A_FIELD.search(line))
                  or (path is not None and str(path) in line))
         assert named or r.exit_code == 1, f"{args}: names no field or path: {line}"
         return "input error" if r.exit_code == 2 else "failure"
-    # A parse error from typer: it names the option or argument concerned.
+    # Without an `error:` line, only the help page of a bare `lyapforce` (exit 2, click's rule).
     assert r.exit_code == 2, f"{args}: exit {r.exit_code} without a message: {r.output[-300:]}"
-    assert re.search(r"'--?[\w-]+'|'[A-Z_]+'|No such option|Got unexpected extra|Invalid value|does not exist",
-                     r.output), f"{args}: {r.output[-400:]}"
+    assert r.output.startswith("Usage:") and "Commands:" in r.output, f"{args}: {r.output[-400:]}"
     return "usage error"
 
 

@@ -3,14 +3,20 @@
 Each command lives in its own module of this package and registers itself through a
 ``register(app)`` function; this module only assembles them and maps errors to exit
 codes (0 success, 2 usage or input error, 1 for an unexpected failure, 130 interrupted).
-``lyapforce --force COMMAND`` lifts the work caps of :mod:`lyapforce.limits`.
+``lyapforce --force COMMAND`` lifts the work caps of :mod:`lyapforce.limits`. A usage error
+found by the parser (an unknown option, a value that is not a number) is one line
+``error: ...`` on stderr with exit code 2, as every other input error is.
 """
 
 from __future__ import annotations
 
+import contextlib
 import importlib
+from collections.abc import Iterator
+from typing import Any
 
 import typer
+from typer.core import TyperGroup
 
 __all__ = ["app", "main"]
 
@@ -19,8 +25,54 @@ COMMAND_MODULES = (
     "derive", "check", "tune", "repair", "bounds", "simulate", "envelope", "campaign", "report", "validate",
 )
 
+
+#: click's ``UsageError`` as defined by the click that typer runs on (recent typers vendor their
+#: own copy, so ``import click`` may name another class): the base of the public
+#: ``typer.BadParameter``.
+_UsageError = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")
+
+
+class _PlainUsageError(_UsageError):
+    """A parser's usage error shown as one line, ``error: ...`` (exit code 2, click's own)."""
+
+    def show(self, file: Any = None) -> None:
+        text = " ".join(self.format_message().split()).rstrip(".")
+        text = text[:1].lower() + text[1:]
+        hint = f" (see '{self.ctx.command_path} --help')" if self.ctx is not None else ""
+        typer.echo(f"error: {text}{hint}.", file=file, err=True)
+
+
+@contextlib.contextmanager
+def _plain_usage_errors() -> Iterator[None]:
+    try:
+        yield
+    except _UsageError as exc:
+        # A bare `lyapforce` raises NoArgsIsHelpError to print the help page: left as it is.
+        if isinstance(exc, _PlainUsageError) or type(exc).__name__ == "NoArgsIsHelpError":
+            raise
+        raise _PlainUsageError(exc.format_message(), exc.ctx) from None
+
+
+class _Group(TyperGroup):
+    """The command group: usage errors of the group and of every command, as one line.
+
+    Click raises them while parsing the group's arguments (:meth:`make_context`) and, for a
+    command, inside :meth:`invoke`; both are wrapped.
+    """
+
+    def make_context(self, info_name: str | None, args: list[str], parent: Any = None,
+                     **extra: Any) -> Any:
+        with _plain_usage_errors():
+            return super().make_context(info_name, args, parent, **extra)
+
+    def invoke(self, ctx: Any) -> Any:
+        with _plain_usage_errors():
+            return super().invoke(ctx)
+
+
 app = typer.Typer(
     name="lyapforce",
+    cls=_Group,
     help="Certified gains for the Chiaverini-Siciliano force/position controller.",
     no_args_is_help=True,
     add_completion=False,
