@@ -26,7 +26,7 @@ __all__ = [
     "guarded", "emit_json", "fail", "load_problem_arg", "output_path", "USAGE_ERROR", "INTERRUPTED",
     "BROKEN_PIPE", "num", "ProblemArg", "KpOpt", "KdOpt", "KfOpt", "KiOpt", "LambdaMaxOpt", "PhiOpt",
     "LambdaMinOpt", "KMinOpt", "KMaxOpt", "JsonFlag", "QuietFlag", "IntegralOpt", "IntegralLimitOpt",
-    "ContactThresholdOpt", "INTEGRAL_HELP", "Overrides", "override_flags", "design_json", "stage", "gains_text", "design_gains_text", "rows_text",
+    "ContactThresholdOpt", "INTEGRAL_HELP", "Overrides", "override_flags", "design_json", "stage", "gains_text", "design_gains_text", "rows_text", "solver_lines",
     "bounds_text", "rho_window_text",    "GAIN_TEXT",
 ]
 
@@ -567,6 +567,34 @@ def design_gains_text(run: Any, certified: bool | None = None) -> str:
     """
     ok = run.certified if certified is None else certified
     return f"{gains_text(run.gains)} ({run.source}, {'certified' if ok else 'NOT certified'})"
+
+
+def solver_lines(stats: Any, inaccurate: bool, what: str) -> list[str]:
+    """How the solver reached a design or a repair: solver, statuses, times, and its notes.
+
+    Parameters
+    ----------
+    stats : SolveStats
+        :class:`lyapforce.synthesis.SolveStats` of the result.
+    inaccurate : bool
+        Whether the result rests on inaccurate or unresolved solves (a WARNING line).
+    what : str
+        ``"design"`` or ``"repair"``, for that line.
+
+    Returns
+    -------
+    list of str
+    """
+    lines = [
+        f"solver: {stats.solver}, last status {stats.status}, {stats.solves} SDPs"
+        + (f" ({stats.inaccurate} inaccurate)" if stats.inaccurate else "")
+        + f", solver time {stats.solver_time:.3g} s, wall {stats.wall_time:.3g} s",
+    ]
+    if stats.status_counts:
+        lines.append("statuses: " + ", ".join(f"{k} x{v}" for k, v in stats.status_counts.items()))
+    if inaccurate:
+        lines.append(f"WARNING: the {what} rests on inaccurate or unresolved solves (it is still certified):")
+    return lines + [f"  note: {n}" for n in stats.notes]
 
 
 def rows_text(rows: list[tuple[str, str]]) -> str:

@@ -27,7 +27,7 @@ from ._common import (
     rows_text,
     stage,
 )
-from .simulate import resolve_gains
+from .simulate import resolve_gains, simulated_problem
 
 __all__ = ["register", "campaign_command", "print_campaign"]
 
@@ -89,12 +89,7 @@ def campaign_command(
         from ..campaign import run_campaign
 
     output_path(plot, "--plot", (".png", ".svg"))
-    prob = flags.load(problem)
-    from ..simulate import simulation_problem
-
-    prob, sim_note = simulation_problem(prob)
-    if sim_note and not quiet:
-        typer.echo(f"note: {sim_note}", err=True)
+    prob = simulated_problem(flags.load(problem), quiet)
     from ..campaign import campaign_size, scheduler_address
 
     campaign_size(prob, runs, duration=duration)  # refuse runaway work before tuning

@@ -26,6 +26,7 @@ from ._common import (
     guarded,
     num,
     override_flags,
+    solver_lines,
 )
 
 __all__ = ["register", "render_repair", "repair_command"]
@@ -66,16 +67,8 @@ def render_repair(res: RepairResult) -> str:
         f"certified at ρ = {num(res.rho)} 1/s for λ_M, Φ x {num(res.robustness_required)}",
         f"new margins: μ = {num(m.dissipation)} (mixed units), μ_s = {num(m.dissipation_scaled)} N·s/m, "
         f"γ* = {num(m.robustness)}",
-        f"solver: {res.stats.solver}, {res.stats.solves} SDPs, wall {res.stats.wall_time:.3g} s"
-        + (
-            "; statuses: " + ", ".join(f"{k} x{v}" for k, v in res.stats.status_counts.items())
-            if res.stats.status_counts
-            else ""
-        ),
+        *solver_lines(res.stats, res.inaccurate, "repair"),
     ]
-    if res.inaccurate:
-        lines.append("WARNING: the repair rests on inaccurate or unresolved solves (it is still certified):")
-    lines += [f"  note: {n}" for n in res.stats.notes]
     return "\n".join(lines)
 
 

@@ -35,7 +35,7 @@ from ._common import (
     stage,
 )
 
-__all__ = ["register", "simulate_command", "resolve_gains", "V_NOT_EVALUATED"]
+__all__ = ["register", "simulate_command", "resolve_gains", "simulated_problem", "V_NOT_EVALUATED"]
 
 
 def controller_overrides(
@@ -101,6 +101,31 @@ def resolve_gains(problem: Problem, flags: Overrides, *, show_progress: bool | N
     given = flags.gains()
     gains = Gains(**given) if len(given) == len(GAIN_NAMES) else (given or None)
     return design(problem, gains, show_progress=show_progress)
+
+
+def simulated_problem(problem: Problem, quiet: bool) -> Problem:
+    """The problem as the simulator runs it (:func:`lyapforce.simulate.simulation_problem`).
+
+    What was put in place (e.g. the analytic point model for a problem without a robot) is
+    said on stderr as one ``note:`` line, unless ``quiet``.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    quiet : bool
+        No note.
+
+    Returns
+    -------
+    Problem
+    """
+    from ..simulate import simulation_problem
+
+    prob, note = simulation_problem(problem)
+    if note and not quiet:
+        typer.echo(f"note: {note}", err=True)
+    return prob
 
 
 #: Why V of (29) was not followed along a run (the metric is None).
@@ -200,8 +225,6 @@ def simulate_command(
     output_path(plot, "--plot", (".png", ".svg"))
     prob = controller_overrides(flags.load(problem), integral, integral_limit, contact_threshold,
                                 approach_speed_limit)
-    from ..simulate import simulation_problem
-
     # The sensor flags override the problem's [sensor]; checked before any tuning.
     base = SensorModel.from_spec(prob.sensor, seed)
     sensor = replace(
@@ -210,9 +233,7 @@ def simulate_command(
         filter_time_constant=base.filter_time_constant if sensor_filter is None else sensor_filter,
         delay_samples=base.delay_samples if delay_samples is None else delay_samples,
     )
-    prob, sim_note = simulation_problem(prob)
-    if sim_note and not quiet:
-        typer.echo(f"note: {sim_note}", err=True)
+    prob = simulated_problem(prob, quiet)
     from ..limits import check_planned_simulation
     from ..simulate import DEFAULT_CONTINUOUS_STEP
 

@@ -30,6 +30,7 @@ from ._common import (
     num,
     override_flags,
     rho_window_text,
+    solver_lines,
     stage,
 )
 
@@ -168,14 +169,8 @@ def render_tune(run: Design, region=None) -> str:  # noqa: ANN001
         "",
         f"objective: {r.objective}",
         "",
-        f"solver: {r.stats.solver}, last status {r.stats.status}, {r.stats.solves} SDPs"
-        + (f" ({r.stats.inaccurate} inaccurate)" if r.stats.inaccurate else "")
-        + f", solver time {r.stats.solver_time:.3g} s, wall {r.stats.wall_time:.3g} s",
-        "statuses: " + ", ".join(f"{k} x{v}" for k, v in r.stats.status_counts.items()),
+        *solver_lines(r.stats, r.inaccurate, "design"),
     ]
-    if r.inaccurate:
-        lines.append("WARNING: the design rests on inaccurate or unresolved solves (it is still certified):")
-    lines += [f"  note: {n}" for n in r.stats.notes]
     return "\n".join(lines)
 
 
