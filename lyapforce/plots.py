@@ -30,6 +30,7 @@ __all__ = [
     "plot_simulation",
     "plot_campaign",
     "plot_certified_region",
+    "plot_region_grid",
     "NORMAL_ERROR_LABEL",
 ]
 
@@ -376,6 +377,35 @@ def plot_campaign(result: Any, path: str | Path | None = None, *, force_desired:
     return _finish(fig, path)
 
 
+#: Colours of the (k_P, k_D) plane: the exact stable set (fill, edge), the report's certified set.
+STABLE_FILL, STABLE_EDGE = "#dbe7f5", "#1f5fa8"
+CERTIFIED_FILL, CERTIFIED_EDGE = "#9fd39a", "#2e7d32"
+
+
+def _stable_set(ax: Any, comparison: Any) -> Any:
+    """Fill and outline the exact stable set of a :func:`lyapforce.linear.region_comparison`.
+
+    Returns its legend handle, which quotes the share of it that (41)–(43) certify.
+    """
+    from matplotlib.patches import Patch
+
+    st = np.asarray(comparison.stable, dtype=float)
+    kp, kd = np.asarray(comparison.kp), np.asarray(comparison.kd)
+    ax.contourf(kp, kd, st, levels=[0.5, 1.5], colors=[STABLE_FILL])
+    if 0.0 < st.mean() < 1.0:
+        ax.contour(kp, kd, st, levels=[0.5], colors=[STABLE_EDGE], linewidths=1.4)
+    return Patch(fc=STABLE_FILL, ec=STABLE_EDGE, label="stable, exact (linearised loop, B = βI): "
+                 f"{100 * comparison.certified_share:.0f}% of it certified")
+
+
+def _gain_plane(ax: Any) -> None:
+    """Log axes of the (k_P, k_D) plane with their labels."""
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("$k_P$ (N/m)")
+    ax.set_ylabel("$k_D$ (N·s/m)")
+
+
 def plot_certified_region(
     regions: Any,
     path: str | Path | None = None,
@@ -412,7 +442,6 @@ def plot_certified_region(
     Figure
     """
     from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
 
     regs = list(regions) if isinstance(regions, list | tuple) else [regions]
     if not regs:
@@ -421,14 +450,7 @@ def plot_certified_region(
     fig = Figure(figsize=(6.4, 4.8), layout="constrained")
     ax = fig.subplots()
     first = regs[0]
-    handles: list[Any] = []
-    if stable is not None:
-        st = np.asarray(stable.stable, dtype=float)
-        ax.contourf(stable.kp, stable.kd, st, levels=[0.5, 1.5], colors=["#dbe7f5"])
-        if 0.0 < st.mean() < 1.0:
-            ax.contour(stable.kp, stable.kd, st, levels=[0.5], colors=["#1f5fa8"], linewidths=1.4)
-        handles.append(Patch(fc="#dbe7f5", ec="#1f5fa8", label=f"stable, exact (linearised, B = βI): "
-                             f"{100 * stable.certified_share:.0f}% of it certified"))
+    handles: list[Any] = [] if stable is None else [_stable_set(ax, stable)]
     shift = 2 if stable is not None else 0  # green and on, apart from the stable set's blue
     ax.contourf(first.kp, first.kd, first.certified.astype(float), levels=[0.5, 1.5], colors=[f"C{shift}"],
                 alpha=0.25)
@@ -440,10 +462,7 @@ def plot_certified_region(
     for j, (lab, (kp, kd)) in enumerate(dict(points or {}).items()):
         (h,) = ax.plot([kp], [kd], marker="o*sD^v"[j % 6], ls="none", ms=8, color="k", label=lab)
         handles.append(h)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("$k_P$, N/m")
-    ax.set_ylabel("$k_D$, N s/m")
+    _gain_plane(ax)
     # the certified set lies towards large gains, so the lower left is usually free
     ax.legend(handles=handles, loc="lower left", fontsize="small")
     ax.set_title(
@@ -453,6 +472,60 @@ def plot_certified_region(
     )
     return _finish(fig, path)
 
+
+def plot_region_grid(region: Any, comparison: Any = None, path: str | Path | None = None) -> Figure:
+    """The main job's certified region in the (k_P, k_D) plane: the report's region figure.
+
+    The (41)–(43) certified set inside the exact stable set when given, the robust set's
+    boundary when the design asks for robustness, the limits box and the chosen gains.
+
+    Parameters
+    ----------
+    region : RegionGrid
+        :class:`lyapforce.job.RegionGrid`, the grid computed by the main job.
+    comparison : RegionComparison, optional
+        :func:`lyapforce.linear.region_comparison` on the same grid: its exact (Routh–Hurwitz)
+        stable set of the linearised loop is filled and outlined under the certified set, so
+        the share the report quotes can be seen.
+    path : str or Path, optional
+        Also save the figure here (PNG or SVG).
+
+    Returns
+    -------
+    Figure
+    """
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch, Rectangle
+
+    fig = Figure(figsize=(6.0, 4.4), layout="constrained")
+    ax = fig.subplots()
+    kp, kd = np.asarray(region.kp), np.asarray(region.kd)
+    cert = np.asarray(region.certified, dtype=float)
+    handles: list[Any] = [] if comparison is None else [_stable_set(ax, comparison)]
+    ax.contourf(kp, kd, cert, levels=[0.5, 1.5], colors=[CERTIFIED_FILL], alpha=0.9)
+    ax.contour(kp, kd, cert, levels=[0.5], colors=[CERTIFIED_EDGE], linewidths=1.2)
+    handles.append(Patch(fc=CERTIFIED_FILL, ec=CERTIFIED_EDGE, label="certified by (41)–(43)"))
+    if region.robustness is not None and region.robustness_min > 1.0:
+        gamma = np.nan_to_num(np.asarray(region.robustness, dtype=float), nan=0.0)
+        if gamma.min() < region.robustness_min < gamma.max():
+            ax.contour(kp, kd, gamma, levels=[region.robustness_min], colors=["#1b5e20"],
+                       linewidths=1.4, linestyles=":")
+        handles.append(Line2D([], [], ls=":", color="#1b5e20", lw=1.4,
+                              label=f"certified with λ_M, Φ × {region.robustness_min:g}"))
+    lo_p, hi_p, lo_d, hi_d = region.limits
+    lo_p, lo_d = max(lo_p, kp[0]), max(lo_d, kd[0])  # a lower limit of 0 starts at the axis
+    ax.add_patch(Rectangle((lo_p, lo_d), hi_p - lo_p, hi_d - lo_d, fill=False, ls="--", lw=1.0, ec="0.25"))
+    ax.plot(*region.chosen, marker="*", ms=14, color="#c62828", mec="k", mew=0.6, ls="none")
+    handles += [
+        Line2D([], [], ls="--", color="0.25", label="gain limits"),
+        Line2D([], [], marker="*", ls="none", color="#c62828", ms=10, label="chosen gains"),
+    ]
+    _gain_plane(ax)
+    ax.set_xlim(kp[0], kp[-1])
+    ax.set_ylim(kd[0], kd[-1])
+    ax.grid(True, which="both", lw=0.3, alpha=0.5)
+    ax.legend(handles=handles, loc="lower right", fontsize=8, framealpha=0.9)
+    return _finish(fig, path)
 
 
 def plot_envelope(env: Any, path: str | Path | None = None) -> Figure:

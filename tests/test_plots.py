@@ -15,8 +15,14 @@ from test_simulate import POINT_GAINS, point_problem
 
 from lyapforce.job import Run
 from lyapforce.linear import region_comparison
-from lyapforce.plots import NORMAL_ERROR_LABEL, plot_campaign, plot_simulation, trace_of
-from lyapforce.report.figures import region_figure, runs_figure
+from lyapforce.plots import (
+    NORMAL_ERROR_LABEL,
+    plot_campaign,
+    plot_region_grid,
+    plot_simulation,
+    trace_of,
+)
+from lyapforce.report.figures import runs_figure
 from lyapforce.simulate import simulate
 
 
@@ -72,16 +78,18 @@ def _contour_sets(ax) -> list[ContourSet]:
     ]
 
 
-def test_region_figure_draws_the_exact_stable_set_and_the_certified_set():
+def test_region_grid_figure_draws_the_exact_stable_set_and_the_certified_set():
     job = synthetic_job()
     r = job.region
     rc = region_comparison(job.bounds.plant, (1e4, 4e4), r.kf, r.ki, r.kp, r.kd)
     region = dataclasses.replace(r, certified=np.array(rc.certified))
     assert 0 < rc.certified_count < rc.stable_count < len(r.kp) * len(r.kd)
-    with_stable = region_figure(region, rc).axes[0]
-    without = region_figure(region).axes[0]
+    with_stable = plot_region_grid(region, rc).axes[0]
+    without = plot_region_grid(region).axes[0]
     labels = [t.get_text() for t in with_stable.get_legend().get_texts()]
     assert any(lab.startswith("stable, exact") for lab in labels)
+    # the same stable-set legend as plot_certified_region's, with the share the report quotes
+    assert f"{100 * rc.certified_share:.0f}% of it certified" in labels[0]
     assert "certified by (41)–(43)" in labels
     assert not any(t.get_text().startswith("stable") for t in without.get_legend().get_texts())
     # two more contour sets with the stable set (its fill and its boundary)
