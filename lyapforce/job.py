@@ -380,6 +380,13 @@ class JobResult:
             return ENVELOPE_ISOTROPIC
         return dataclasses.replace(ENVELOPE_ISOTROPIC, time=TimeModel.CONTINUOUS)
 
+    @property
+    def campaign_peak_force(self) -> float | None:
+        """The largest peak contact force over the campaign's runs, N (None: no run started)."""
+        if self.campaign is None:
+            return None
+        return max((r.metrics.peak_force for r in self.campaign.runs if r.metrics is not None), default=None)
+
 
 # --------------------------------------------------------------------------- settings
 @dataclass(frozen=True)
@@ -974,10 +981,9 @@ def job_document(job: JobResult) -> dict[str, Any]:
     ]
     campaign = None
     if c is not None:
-        peaks = [r.metrics.peak_force for r in c.runs if r.metrics is not None]
         campaign = {
             "summary": to_dict(c.summary),
-            "peak_force": max(peaks) if peaks else None,
+            "peak_force": job.campaign_peak_force,
             "scope": _scope_doc(SIMULATED),
         }
     linearised = roa = None

@@ -357,7 +357,7 @@ def test_runs_carry_the_simulation_s_metrics(job: JobResult):
     c = job.campaign
     assert c is not None
     peak = max(r.metrics.peak_force for r in c.runs if r.metrics is not None)
-    assert peak > 0 and job_document(job)["campaign"]["peak_force"] == peak
+    assert peak > 0 and job_document(job)["campaign"]["peak_force"] == peak == job.campaign_peak_force
 
 
 def test_simulation_scope_names_the_digital_controller(job: JobResult):

@@ -390,10 +390,10 @@ def summary_groups(job: JobResult) -> list[dict[str, Any]]:
         c = job.campaign
         sm = c.summary
         f_d = float(job.problem.task.force)
-        peaks = [r.metrics.peak_force for r in c.runs if r.metrics is not None]
+        peak = job.campaign_peak_force
         value = f"{sm.successes} of {sm.runs} runs succeeded"
-        if peaks:
-            value += f"; worst peak force {fmt(max(peaks))} N{_ratio(max(peaks), f_d)}"
+        if peak is not None:
+            value += f"; worst peak force {fmt(peak)} N{_ratio(peak, f_d)}"
         if sm.worst_force_overshoot is not None:
             value += f"; worst overshoot {fmt(sm.worst_force_overshoot)} N{_ratio(sm.worst_force_overshoot, f_d)}"
         value += f"; most contact losses in one run: {sm.max_contact_losses}"
