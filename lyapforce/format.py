@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
-__all__ = ["fmt", "fmt_vec", "fmt_interval", "gain_flags_text", "MINUS", "ZERO_RTOL"]
+__all__ = ["fmt", "fmt_vec", "fmt_interval", "gain_flags_text", "sampled_verdict_text", "MINUS", "ZERO_RTOL"]
 
 #: The typographic minus sign (U+2212); a hyphen is not a minus.
 MINUS = "\u2212"
@@ -163,3 +164,35 @@ def gain_flags_text(gains: object) -> str:
     str
     """
     return " ".join(f"--{k} {fmt(getattr(gains, k), 6, plain=True)}" for k in ("kp", "kd", "kf", "ki"))
+
+
+def sampled_verdict_text(verdict: object, capped: object = None, *, plain: bool = False) -> str:
+    """The sampled-data verdict of a design in one sentence, as ``tune`` and the report say it.
+
+    Parameters
+    ----------
+    verdict : SampledVerdict
+        :class:`lyapforce.sampled.SampledVerdict` (``sample_period`` in s, ``delay``,
+        ``stable``, ``spectral_radius``, ``samples``).
+    capped : SampledTuneResult, optional
+        Given when the k_F ceiling was lowered to meet the sample period
+        (:attr:`lyapforce.status.SamplePeriodStatus.MET_KF_CAPPED`): its ``kf_max_used`` and
+        ``rounds`` are said.
+    plain : bool
+        The command line's number style (see :func:`fmt`).
+
+    Returns
+    -------
+    str
+    """
+    v: Any = verdict
+    delay = " with a one-sample delay" if v.delay else ""
+    text = (
+        f"T = {fmt(v.sample_period, 4, unit='s', plain=plain)}{delay} (zero-order hold): sampled-data loop "
+        f"{'stable' if v.stable else 'UNSTABLE'}, spectral radius {fmt(v.spectral_radius, 6, plain=plain)} "
+        f"over {v.samples} (B, k) vertices"
+    )
+    if capped is not None:
+        c: Any = capped
+        text += f"; k_F capped at {fmt(c.kf_max_used, 4, plain=plain)} to meet it ({c.rounds} designs)"
+    return text

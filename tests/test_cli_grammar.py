@@ -78,6 +78,30 @@ def test_plain_style_pastes_back_and_typographic_style_reads():
     assert fmtmod.fmt(1e-7, zero_below=1e-6) == "0" and fmtmod.fmt(2e-6, zero_below=1e-6) != "0"
 
 
+def test_the_sampled_data_verdict_is_one_sentence_in_both_styles():
+    from types import SimpleNamespace
+
+    v = SimpleNamespace(sample_period=0.002, delay=True, stable=False, spectral_radius=1.0123456, samples=9)
+    capped = SimpleNamespace(kf_max_used=3.25, rounds=4)
+    plain = fmtmod.sampled_verdict_text(v, capped, plain=True)
+    assert plain == ("T = 0.002 s with a one-sample delay (zero-order hold): sampled-data loop UNSTABLE, "
+                     "spectral radius 1.01235 over 9 (B, k) vertices; k_F capped at 3.25 to meet it (4 designs)")
+    stable = SimpleNamespace(**{**vars(v), "stable": True, "delay": False, "sample_period": 1.5e-7})
+    text = fmtmod.sampled_verdict_text(stable)
+    assert "sampled-data loop stable" in text and "1.5 × 10⁻⁷ s" in text and "capped" not in text
+
+
+def test_tune_prints_the_reports_sampled_data_sentence():
+    """`tune` and the report say the same sentence (the report in its typographic style)."""
+    from lyapforce.cli.tune import render_tune
+    from lyapforce.spec import load_problem
+    from lyapforce.workflow import design
+
+    run = design(load_problem(POINT), show_progress=False)
+    assert run.sampled is not None
+    assert f"sample period: {fmtmod.sampled_verdict_text(run.sampled, plain=True)}" in render_tune(run)
+
+
 # --- one grammar ---------------------------------------------------------------------------------
 
 def test_every_analysis_command_takes_problem_and_the_same_overrides():

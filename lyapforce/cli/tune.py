@@ -15,6 +15,7 @@ from pathlib import Path
 import typer
 
 from ..errors import SolverInaccurateWarning
+from ..format import sampled_verdict_text
 from ..spec import to_dict
 from ..status import LINEAR_SEARCH_ANY_SPD, BoundsKind, SamplePeriodStatus, theorem_scope
 from ..workflow import Design, design, problem_bounds
@@ -43,16 +44,10 @@ REPORT_JSON = "report.json"
 
 
 def _sampled_line(d: Design) -> str:
-    v, st = d.sampled, d.sampled_tune
-    if v is None or st is None:
+    if d.sampled is None or d.sampled_tune is None:
         return f"sample period ({d.sample_period}): {d.sample_period.describe()}"
-    text = (
-        f"sample period T = {num(v.sample_period)} s{' with one-sample delay' if v.delay else ''}: "
-        f"sampled-data loop stable, spectral radius {num(v.spectral_radius)} ({v.samples} (B, k) vertices)"
-    )
-    if d.sample_period is SamplePeriodStatus.MET_KF_CAPPED:
-        text += f"; k_F capped at {num(st.kf_max_used)} to meet it ({st.rounds} designs)"
-    return text
+    capped = d.sampled_tune if d.sample_period is SamplePeriodStatus.MET_KF_CAPPED else None
+    return f"sample period: {sampled_verdict_text(d.sampled, capped, plain=True)}"
 
 
 def render_headline(run: Design, roa=None, e_max: float | None = None) -> str:  # noqa: ANN001

@@ -13,9 +13,9 @@ from __future__ import annotations
 import shlex
 from typing import Any
 
-from ..format import gain_flags_text
+from ..format import gain_flags_text, sampled_verdict_text
 from ..job import JobResult, Run
-from ..status import BoundsKind, ScopeGroup
+from ..status import BoundsKind, SamplePeriodStatus, ScopeGroup
 from ._format import fmt, fmt_interval
 
 __all__ = [
@@ -100,15 +100,6 @@ def block_description(name: str) -> str:
     return next((text for prefix, text in _BLOCK_DESCRIPTIONS if name.startswith(prefix)), "")
 
 
-def _sampled_text(v: Any) -> str:
-    delay = " with a one-sample delay" if v.delay else ""
-    state = "stable" if v.stable else "UNSTABLE"
-    return (
-        f"T = {v.sample_period:.4g} s{delay} (zero-order hold): sampled-data loop {state}, "
-        f"spectral radius {v.spectral_radius:.6g} over {v.samples} (B, k) vertices"
-    )
-
-
 def design_texts(job: JobResult) -> dict[str, str]:
     """The design's objective, active limits, solver and sampled-data verdict, as sentences.
 
@@ -124,10 +115,8 @@ def design_texts(job: JobResult) -> dict[str, str]:
     """
     d = job.design
     if d.sampled is not None:
-        sampled = _sampled_text(d.sampled)
-        st = d.sampled_tune
-        if st is not None and st.rounds > 1:
-            sampled += f"; k_F capped at {st.kf_max_used:.4g} to meet it ({st.rounds} designs)"
+        capped = d.sampled_tune if d.sample_period is SamplePeriodStatus.MET_KF_CAPPED else None
+        sampled = sampled_verdict_text(d.sampled, capped)
     else:
         sampled = d.sample_period.describe()
     t = d.tuned
