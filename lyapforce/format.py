@@ -18,7 +18,7 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
-__all__ = ["fmt", "fmt_vec", "fmt_interval", "gain_flags_text", "sampled_verdict_text", "MINUS", "ZERO_RTOL"]
+__all__ = ["fmt", "fmt_vec", "fmt_interval", "gain_flags_text", "sampled_verdict_text", "linearized_verdict_text", "MINUS", "ZERO_RTOL"]
 
 #: The typographic minus sign (U+2212); a hyphen is not a minus.
 MINUS = "\u2212"
@@ -196,3 +196,25 @@ def sampled_verdict_text(verdict: object, capped: object = None, *, plain: bool 
         c: Any = capped
         text += f"; k_F capped at {fmt(c.kf_max_used, 4, plain=plain)} to meet it ({c.rounds} designs)"
     return text
+
+
+def linearized_verdict_text(verdict: object, detail: str = "", *, plain: bool = False) -> str:
+    """The linearised loop's eigenvalue verdict: ``stable (max Re λ = -0.5 1/s; <detail>)``.
+
+    Parameters
+    ----------
+    verdict : LinearizedVerdict
+        :func:`lyapforce.linear.linearized_verdict` (``stable``, ``max_real_part`` in 1/s).
+    detail : str
+        Said after the rate, inside the brackets: what the verdict covers (a scope's
+        :meth:`~lyapforce.status.Scope.short`) or how it was searched.
+    plain : bool
+        The command line's number style, 6 digits (see :func:`fmt`); else the reports', 4.
+
+    Returns
+    -------
+    str
+    """
+    v: Any = verdict
+    rate = fmt(v.max_real_part, 6 if plain else 4, unit="1/s", plain=plain)
+    return f"{'stable' if v.stable else 'UNSTABLE'} (max Re λ = {rate}{'; ' + detail if detail else ''})"

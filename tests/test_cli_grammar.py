@@ -91,6 +91,15 @@ def test_the_sampled_data_verdict_is_one_sentence_in_both_styles():
     assert "sampled-data loop stable" in text and "1.5 × 10⁻⁷ s" in text and "capped" not in text
 
 
+def test_the_linearised_verdict_is_one_sentence_in_both_styles():
+    from types import SimpleNamespace
+
+    up = SimpleNamespace(stable=False, max_real_part=18.921834)
+    assert fmtmod.linearized_verdict_text(up, "a search", plain=True) == "UNSTABLE (max Re λ = 18.9218 1/s; a search)"
+    down = SimpleNamespace(stable=True, max_real_part=-2.5)
+    assert fmtmod.linearized_verdict_text(down) == f"stable (max Re λ = {fmtmod.MINUS}2.5 1/s)"
+
+
 def test_tune_prints_the_reports_sampled_data_sentence():
     """`tune` and the report say the same sentence (the report in its typographic style)."""
     from lyapforce.cli.tune import render_tune

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from ..format import gain_flags_text
+from ..format import gain_flags_text, linearized_verdict_text
 from ..spec import positive_number, to_dict
 from ..status import LINEAR_SEARCH_ANY_SPD, BoundsKind, theorem_scope
 from ..workflow import problem_bounds
@@ -166,10 +166,8 @@ def render_headline(  # noqa: ANN001 - lazily imported types
         if lin is None:
             lines.append("  linearised loop: not computed (give --k-min/--k-max for its verdict over the ranges).")
         else:
-            state = "stable" if lin.stable else "UNSTABLE"
             lines.append(
-                f"  linearised loop over the ranges: {state} (max Re λ = {num(lin.max_real_part)} 1/s; "
-                f"{LINEAR_SEARCH_ANY_SPD.short()})"
+                f"  linearised loop over the ranges: {linearized_verdict_text(lin, LINEAR_SEARCH_ANY_SPD.short(), plain=True)}"
             )
         lines.append(f"  nearest certified gains: {repair_command_line(res, stiffness, problem)}")
     return "\n".join(lines)
@@ -286,9 +284,8 @@ def render_linearized(lin) -> str:  # noqa: ANN001 - LinearizedVerdict or None
     km, kM = lin.stiffness_range
     text = (
         f"linearised loop (27) at the equilibrium, B in [{num(lm)}, {num(lM)}] kg, k in [{num(km)}, {num(kM)}] N/m: "
-        f"{'stable' if lin.stable else 'NOT stable'}, max Re λ = {num(lin.max_real_part)} 1/s "
-        f"({lin.samples} sampled (B, k) pairs{', refined' if lin.refined else ''}; a search, not a proof, "
-        "for anisotropic B)"
+        + linearized_verdict_text(lin, f"{lin.samples} sampled (B, k) pairs{', refined' if lin.refined else ''}; "
+                                  "a search, not a proof, for anisotropic B", plain=True)
     )
     if lin.lambda_min_assumed:
         from ..closedloop import LAMBDA_MIN_ASSUMED_NOTE

@@ -13,7 +13,7 @@ from __future__ import annotations
 import shlex
 from typing import Any
 
-from ..format import gain_flags_text, sampled_verdict_text
+from ..format import gain_flags_text, linearized_verdict_text, sampled_verdict_text
 from ..job import JobResult, Run
 from ..status import BoundsKind, SamplePeriodStatus, ScopeGroup
 from ._format import fmt, fmt_interval
@@ -349,8 +349,7 @@ def summary_groups(job: JobResult) -> list[dict[str, Any]]:
             theorem.append(
                 {
                     "label": "linearised loop over the ranges",
-                    "value": ("stable" if lv.stable else "UNSTABLE")
-                    + f" (max Re λ = {fmt(lv.max_real_part)} 1/s; {b.linearized_scope.short()})",
+                    "value": linearized_verdict_text(lv, b.linearized_scope.short()),
                 }
             )
         theorem.append({"label": "nearest certified gains", "value": repair_command(job)})
