@@ -18,7 +18,7 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
-__all__ = ["fmt", "fmt_vec", "fmt_interval", "gain_flags_text", "sampled_verdict_text", "linearized_verdict_text", "MINUS", "ZERO_RTOL"]
+__all__ = ["fmt", "fmt_vec", "fmt_interval", "gain_flags_text", "sampled_verdict_text", "linearized_verdict_text", "guaranteed_region_text", "MINUS", "ZERO_RTOL"]
 
 #: The typographic minus sign (U+2212); a hyphen is not a minus.
 MINUS = "\u2212"
@@ -218,3 +218,27 @@ def linearized_verdict_text(verdict: object, detail: str = "", *, plain: bool = 
     v: Any = verdict
     rate = fmt(v.max_real_part, 6 if plain else 4, unit="1/s", plain=plain)
     return f"{'stable' if v.stable else 'UNSTABLE'} (max Re λ = {rate}{'; ' + detail if detail else ''})"
+
+
+def guaranteed_region_text(region: object, *, plain: bool = False) -> str:
+    """The initial conditions a region of attraction guarantees, in one sentence.
+
+    Parameters
+    ----------
+    region : RegionOfAttraction
+        :func:`lyapforce.attraction.region_of_attraction` (``guaranteed_error``,
+        ``guaranteed_error_tangential`` in m, ``guaranteed_speed`` in m/s).
+    plain : bool
+        The command line's number style, 6 digits (see :func:`fmt`); else the reports', 4.
+
+    Returns
+    -------
+    str
+    """
+    r: Any = region
+    sig = 6 if plain else 4
+    return (
+        f"‖e(0)‖ ≤ {fmt(r.guaranteed_error, sig, unit='m', plain=plain)} at rest (in the plane ≤ "
+        f"{fmt(r.guaranteed_error_tangential, sig, unit='m', plain=plain)}), ‖ẋ(0)‖ ≤ "
+        f"{fmt(r.guaranteed_speed, sig, unit='m/s', plain=plain)} at zero error"
+    )

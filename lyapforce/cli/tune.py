@@ -15,7 +15,7 @@ from pathlib import Path
 import typer
 
 from ..errors import SolverInaccurateWarning
-from ..format import sampled_verdict_text
+from ..format import guaranteed_region_text, sampled_verdict_text
 from ..spec import to_dict
 from ..status import LINEAR_SEARCH_ANY_SPD, BoundsKind, SamplePeriodStatus, theorem_scope
 from ..workflow import Design, design, problem_bounds
@@ -71,9 +71,8 @@ def render_headline(run: Design, roa=None, e_max: float | None = None) -> str:  
     ]
     if roa is not None:
         lines.append(
-            f"  guaranteed region (from V (29), ‖e‖ ≤ e_max = {num(e_max)} m): ‖e(0)‖ ≤ "
-            f"{num(roa.guaranteed_error)} m at rest (in the plane ≤ {num(roa.guaranteed_error_tangential)} m), "
-            f"‖ẋ(0)‖ ≤ {num(roa.guaranteed_speed)} m/s at zero error"
+            f"  guaranteed region (from V (29), ‖e‖ ≤ e_max = {num(e_max)} m): "
+            + guaranteed_region_text(roa, plain=True)
         )
     lines.append(
         "  assumptions: contact permanent, force integral starting at zero, B varying within the "

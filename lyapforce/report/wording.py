@@ -13,7 +13,12 @@ from __future__ import annotations
 import shlex
 from typing import Any
 
-from ..format import gain_flags_text, linearized_verdict_text, sampled_verdict_text
+from ..format import (
+    gain_flags_text,
+    guaranteed_region_text,
+    linearized_verdict_text,
+    sampled_verdict_text,
+)
 from ..job import JobResult, Run
 from ..status import BoundsKind, SamplePeriodStatus, ScopeGroup
 from ._format import fmt, fmt_interval
@@ -338,8 +343,7 @@ def summary_groups(job: JobResult) -> list[dict[str, Any]]:
         theorem.append(
             {
                 "label": "guaranteed region of initial conditions (from V (29))",
-                "value": f"‖e(0)‖ ≤ {fmt(roa.guaranteed_error)} m at rest (in the plane ≤ "
-                f"{fmt(roa.guaranteed_error_tangential)} m), ‖ẋ(0)‖ ≤ {fmt(roa.guaranteed_speed)} m/s at zero error",
+                "value": guaranteed_region_text(roa),
             }
         )
     elif b is not None:
