@@ -50,9 +50,9 @@ def runs_figure(runs: Sequence[Run], *, title: str = "") -> Figure:
     Parameters
     ----------
     runs : sequence of Run
-        Runs to overlay (e.g. the paper's law and full compensation in one scenario).
+        The job's runs whose traces the figure overlays.
     title : str
-        Figure title (lyapforce's text, not user input).
+        As for :func:`~lyapforce.plots.simulation_figure`.
 
     Returns
     -------
