@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
-__all__ = ["fmt", "fmt_vec", "fmt_interval", "gain_flags_text", "MINUS", "ZERO_RTOL"]
+__all__ = ["fmt", "fmt_vec", "fmt_interval", "gain_flags_text", "sampled_verdict_text", "linearized_verdict_text", "guaranteed_region_text", "MINUS", "ZERO_RTOL"]
 
 #: The typographic minus sign (U+2212); a hyphen is not a minus.
 MINUS = "\u2212"
@@ -163,3 +164,81 @@ def gain_flags_text(gains: object) -> str:
     str
     """
     return " ".join(f"--{k} {fmt(getattr(gains, k), 6, plain=True)}" for k in ("kp", "kd", "kf", "ki"))
+
+
+def sampled_verdict_text(verdict: object, capped: object = None, *, plain: bool = False) -> str:
+    """The sampled-data verdict of a design in one sentence, as ``tune`` and the report say it.
+
+    Parameters
+    ----------
+    verdict : SampledVerdict
+        :class:`lyapforce.sampled.SampledVerdict` (``sample_period`` in s, ``delay``,
+        ``stable``, ``spectral_radius``, ``samples``).
+    capped : SampledTuneResult, optional
+        Given when the k_F ceiling was lowered to meet the sample period
+        (:attr:`lyapforce.status.SamplePeriodStatus.MET_KF_CAPPED`): its ``kf_max_used`` and
+        ``rounds`` are said.
+    plain : bool
+        The command line's number style (see :func:`fmt`).
+
+    Returns
+    -------
+    str
+    """
+    v: Any = verdict
+    delay = " with a one-sample delay" if v.delay else ""
+    text = (
+        f"T = {fmt(v.sample_period, 4, unit='s', plain=plain)}{delay} (zero-order hold): sampled-data loop "
+        f"{'stable' if v.stable else 'UNSTABLE'}, spectral radius {fmt(v.spectral_radius, 6, plain=plain)} "
+        f"over {v.samples} (B, k) vertices"
+    )
+    if capped is not None:
+        c: Any = capped
+        text += f"; k_F capped at {fmt(c.kf_max_used, 4, plain=plain)} to meet it ({c.rounds} designs)"
+    return text
+
+
+def linearized_verdict_text(verdict: object, detail: str = "", *, plain: bool = False) -> str:
+    """The linearised loop's eigenvalue verdict: ``stable (max Re λ = -0.5 1/s; <detail>)``.
+
+    Parameters
+    ----------
+    verdict : LinearizedVerdict
+        :func:`lyapforce.linear.linearized_verdict` (``stable``, ``max_real_part`` in 1/s).
+    detail : str
+        Said after the rate, inside the brackets: what the verdict covers (a scope's
+        :meth:`~lyapforce.status.Scope.short`) or how it was searched.
+    plain : bool
+        The command line's number style, 6 digits (see :func:`fmt`); else the reports', 4.
+
+    Returns
+    -------
+    str
+    """
+    v: Any = verdict
+    rate = fmt(v.max_real_part, 6 if plain else 4, unit="1/s", plain=plain)
+    return f"{'stable' if v.stable else 'UNSTABLE'} (max Re λ = {rate}{'; ' + detail if detail else ''})"
+
+
+def guaranteed_region_text(region: object, *, plain: bool = False) -> str:
+    """The initial conditions a region of attraction guarantees, in one sentence.
+
+    Parameters
+    ----------
+    region : RegionOfAttraction
+        :func:`lyapforce.attraction.region_of_attraction` (``guaranteed_error``,
+        ``guaranteed_error_tangential`` in m, ``guaranteed_speed`` in m/s).
+    plain : bool
+        The command line's number style, 6 digits (see :func:`fmt`); else the reports', 4.
+
+    Returns
+    -------
+    str
+    """
+    r: Any = region
+    sig = 6 if plain else 4
+    return (
+        f"‖e(0)‖ ≤ {fmt(r.guaranteed_error, sig, unit='m', plain=plain)} at rest (in the plane ≤ "
+        f"{fmt(r.guaranteed_error_tangential, sig, unit='m', plain=plain)}), ‖ẋ(0)‖ ≤ "
+        f"{fmt(r.guaranteed_speed, sig, unit='m/s', plain=plain)} at zero error"
+    )

@@ -15,25 +15,24 @@ from pathlib import Path
 import typer
 
 from ..errors import SolverInaccurateWarning
+from ..format import guaranteed_region_text, sampled_verdict_text
 from ..spec import to_dict
 from ..status import LINEAR_SEARCH_ANY_SPD, BoundsKind, SamplePeriodStatus, theorem_scope
 from ..workflow import Design, design, problem_bounds
 from ._common import (
     JsonFlag,
-    KMaxOpt,
-    KMinOpt,
-    LambdaMaxOpt,
-    LambdaMinOpt,
-    PhiOpt,
+    Overrides,
     ProblemArg,
     QuietFlag,
+    bounds_text,
     design_json,
     emit_json,
     guarded,
-    load_problem_arg,
     num,
+    override_flags,
+    rho_window_text,
+    solver_lines,
     stage,
-    with_overrides,
 )
 
 __all__ = ["register", "render_tune", "render_headline", "guaranteed_region", "tune_command", "tune_json",
@@ -45,16 +44,10 @@ REPORT_JSON = "report.json"
 
 
 def _sampled_line(d: Design) -> str:
-    v, st = d.sampled, d.sampled_tune
-    if v is None or st is None:
+    if d.sampled is None or d.sampled_tune is None:
         return f"sample period ({d.sample_period}): {d.sample_period.describe()}"
-    text = (
-        f"sample period T = {num(v.sample_period)} s{' with one-sample delay' if v.delay else ''}: "
-        f"sampled-data loop stable, spectral radius {num(v.spectral_radius)} ({v.samples} (B, k) vertices)"
-    )
-    if d.sample_period is SamplePeriodStatus.MET_KF_CAPPED:
-        text += f"; k_F capped at {num(st.kf_max_used)} to meet it ({st.rounds} designs)"
-    return text
+    capped = d.sampled_tune if d.sample_period is SamplePeriodStatus.MET_KF_CAPPED else None
+    return f"sample period: {sampled_verdict_text(d.sampled, capped, plain=True)}"
 
 
 def render_headline(run: Design, roa=None, e_max: float | None = None) -> str:  # noqa: ANN001
@@ -78,9 +71,8 @@ def render_headline(run: Design, roa=None, e_max: float | None = None) -> str:  
     ]
     if roa is not None:
         lines.append(
-            f"  guaranteed region (from V (29), ‖e‖ ≤ e_max = {num(e_max)} m): ‖e(0)‖ ≤ "
-            f"{num(roa.guaranteed_error)} m at rest (in the plane ≤ {num(roa.guaranteed_error_tangential)} m), "
-            f"‖ẋ(0)‖ ≤ {num(roa.guaranteed_speed)} m/s at zero error"
+            f"  guaranteed region (from V (29), ‖e‖ ≤ e_max = {num(e_max)} m): "
+            + guaranteed_region_text(roa, plain=True)
         )
     lines.append(
         "  assumptions: contact permanent, force integral starting at zero, B varying within the "
@@ -148,9 +140,7 @@ def render_tune(run: Design, region=None) -> str:  # noqa: ANN001
         render_headline(run, roa, e_max),
         "",
         f"problem: {run.problem.name}",
-        f"bounds ({run.bounds.kind}): λ_M = {num(b.lambda_max)} kg, Φ = {num(b.phi)} kg"
-        + ("" if b.lambda_min is None else f", λ_m = {num(b.lambda_min)} kg")
-        + f"; stiffness k in [{num(kmin)}, {num(kmax)}] N/m",
+        f"bounds ({run.bounds.kind}): {bounds_text(b)}; stiffness k in [{num(kmin)}, {num(kmax)}] N/m",
         *_bounds_note(run.bounds.kind),
         "",
         "gains (certified):",
@@ -160,8 +150,7 @@ def render_tune(run: Design, region=None) -> str:  # noqa: ANN001
         f"  k_I = {num(g.ki):>12} 1/s     limits [{num(lim.ki.lo)}, {num(lim.ki.hi)}]",
         f"active limits: {', '.join(r.active_limits) if r.active_limits else 'none'}",
         "",
-        f"ρ = {num(r.rho)} 1/s; window "
-        + ("empty" if r.check.rho_interval is None else f"({num(r.check.rho_interval[0])}, {num(r.check.rho_interval[1])}) 1/s"),
+        f"ρ = {num(r.rho)} 1/s; window {rho_window_text(r.check.rho_interval)}",
         "  (the design's ρ; `lyapforce check` picks ρ by max-min relative slack — give it --rho "
         f"{num(r.rho)} to reproduce these margins)",
         f"force-loop rate ω = k_I/(1+k_F) = {num(r.force_rate)} 1/s (largest certified: {num(r.force_rate_max)} 1/s)",
@@ -174,14 +163,8 @@ def render_tune(run: Design, region=None) -> str:  # noqa: ANN001
         "",
         f"objective: {r.objective}",
         "",
-        f"solver: {r.stats.solver}, last status {r.stats.status}, {r.stats.solves} SDPs"
-        + (f" ({r.stats.inaccurate} inaccurate)" if r.stats.inaccurate else "")
-        + f", solver time {r.stats.solver_time:.3g} s, wall {r.stats.wall_time:.3g} s",
-        "statuses: " + ", ".join(f"{k} x{v}" for k, v in r.stats.status_counts.items()),
+        *solver_lines(r.stats, r.inaccurate, "design"),
     ]
-    if r.inaccurate:
-        lines.append("WARNING: the design rests on inaccurate or unresolved solves (it is still certified):")
-    lines += [f"  note: {n}" for n in r.stats.notes]
     return "\n".join(lines)
 
 
@@ -193,13 +176,10 @@ def _bounds_note(kind: BoundsKind) -> list[str]:
 
 
 @guarded
+@override_flags(gains=False)
 def tune_command(
     problem: ProblemArg = None,
-    lambda_max: LambdaMaxOpt = None,
-    phi: PhiOpt = None,
-    lambda_min: LambdaMinOpt = None,
-    k_min: KMinOpt = None,
-    k_max: KMaxOpt = None,
+    flags: Overrides = Overrides(),  # noqa: B008 - the bound and stiffness flags (override_flags)
     as_json: JsonFlag = False,
     quiet: QuietFlag = False,
     solver: str = typer.Option("CLARABEL", "--solver", help="CLARABEL or SCS."),
@@ -216,8 +196,7 @@ def tune_command(
     if report is not None:
         check_report_dir(report)
     problem_file = problem
-    problem = with_overrides(load_problem_arg(problem_file), lambda_max=lambda_max, phi=phi,
-                             lambda_min=lambda_min, k_min=k_min, k_max=k_max)
+    problem = flags.load(problem_file)
     if problem.gains is not None:
         # `tune` designs: a [gains] table is what it would replace (simulate, campaign and
         # report use the table's gains).

@@ -13,9 +13,14 @@ from __future__ import annotations
 import shlex
 from typing import Any
 
-from ..format import gain_flags_text
+from ..format import (
+    gain_flags_text,
+    guaranteed_region_text,
+    linearized_verdict_text,
+    sampled_verdict_text,
+)
 from ..job import JobResult, Run
-from ..status import BoundsKind, ScopeGroup
+from ..status import BoundsKind, SamplePeriodStatus, ScopeGroup
 from ._format import fmt, fmt_interval
 
 __all__ = [
@@ -100,15 +105,6 @@ def block_description(name: str) -> str:
     return next((text for prefix, text in _BLOCK_DESCRIPTIONS if name.startswith(prefix)), "")
 
 
-def _sampled_text(v: Any) -> str:
-    delay = " with a one-sample delay" if v.delay else ""
-    state = "stable" if v.stable else "UNSTABLE"
-    return (
-        f"T = {v.sample_period:.4g} s{delay} (zero-order hold): sampled-data loop {state}, "
-        f"spectral radius {v.spectral_radius:.6g} over {v.samples} (B, k) vertices"
-    )
-
-
 def design_texts(job: JobResult) -> dict[str, str]:
     """The design's objective, active limits, solver and sampled-data verdict, as sentences.
 
@@ -124,10 +120,8 @@ def design_texts(job: JobResult) -> dict[str, str]:
     """
     d = job.design
     if d.sampled is not None:
-        sampled = _sampled_text(d.sampled)
-        st = d.sampled_tune
-        if st is not None and st.rounds > 1:
-            sampled += f"; k_F capped at {st.kf_max_used:.4g} to meet it ({st.rounds} designs)"
+        capped = d.sampled_tune if d.sample_period is SamplePeriodStatus.MET_KF_CAPPED else None
+        sampled = sampled_verdict_text(d.sampled, capped)
     else:
         sampled = d.sample_period.describe()
     t = d.tuned
@@ -349,8 +343,7 @@ def summary_groups(job: JobResult) -> list[dict[str, Any]]:
         theorem.append(
             {
                 "label": "guaranteed region of initial conditions (from V (29))",
-                "value": f"‖e(0)‖ ≤ {fmt(roa.guaranteed_error)} m at rest (in the plane ≤ "
-                f"{fmt(roa.guaranteed_error_tangential)} m), ‖ẋ(0)‖ ≤ {fmt(roa.guaranteed_speed)} m/s at zero error",
+                "value": guaranteed_region_text(roa),
             }
         )
     elif b is not None:
@@ -360,8 +353,7 @@ def summary_groups(job: JobResult) -> list[dict[str, Any]]:
             theorem.append(
                 {
                     "label": "linearised loop over the ranges",
-                    "value": ("stable" if lv.stable else "UNSTABLE")
-                    + f" (max Re λ = {fmt(lv.max_real_part)} 1/s; {b.linearized_scope.short()})",
+                    "value": linearized_verdict_text(lv, b.linearized_scope.short()),
                 }
             )
         theorem.append({"label": "nearest certified gains", "value": repair_command(job)})
@@ -390,10 +382,10 @@ def summary_groups(job: JobResult) -> list[dict[str, Any]]:
         c = job.campaign
         sm = c.summary
         f_d = float(job.problem.task.force)
-        peaks = [r.metrics.peak_force for r in c.runs if r.metrics is not None]
+        peak = job.campaign_peak_force
         value = f"{sm.successes} of {sm.runs} runs succeeded"
-        if peaks:
-            value += f"; worst peak force {fmt(max(peaks))} N{_ratio(max(peaks), f_d)}"
+        if peak is not None:
+            value += f"; worst peak force {fmt(peak)} N{_ratio(peak, f_d)}"
         if sm.worst_force_overshoot is not None:
             value += f"; worst overshoot {fmt(sm.worst_force_overshoot)} N{_ratio(sm.worst_force_overshoot, f_d)}"
         value += f"; most contact losses in one run: {sm.max_contact_losses}"
