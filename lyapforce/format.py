@@ -166,6 +166,31 @@ def gain_flags_text(gains: object) -> str:
     return " ".join(f"--{k} {fmt(getattr(gains, k), 6, plain=True)}" for k in ("kp", "kd", "kf", "ki"))
 
 
+def sensor_text(sensor: object, *, plain: bool = False) -> str:
+    """The force sensor in words: ``a 50 Hz low-pass force filter of order 1 and a 2-sample delay``.
+
+    Parameters
+    ----------
+    sensor : SensorSpec
+        :class:`lyapforce.spec.SensorSpec` (``cutoff_hz`` in Hz or None, ``filter_order``,
+        ``delay_samples``).
+    plain : bool
+        The command line's number style (see :func:`fmt`).
+
+    Returns
+    -------
+    str
+    """
+    s: Any = sensor
+    if s.cutoff_hz is None:
+        return f"an unfiltered force signal delayed by {s.delay_samples} sample{'s' if s.delay_samples > 1 else ''}" if s.delay_samples \
+            else "no force filter"
+    text = f"a {fmt(s.cutoff_hz, plain=plain)} Hz low-pass force filter of order {s.filter_order}"
+    if s.delay_samples:
+        text += f" and a {s.delay_samples}-sample delay"
+    return text
+
+
 def sampled_verdict_text(verdict: object, capped: object = None, *, plain: bool = False) -> str:
     """The sampled-data verdict of a design in one sentence, as ``tune`` and the report say it.
 
@@ -173,7 +198,8 @@ def sampled_verdict_text(verdict: object, capped: object = None, *, plain: bool 
     ----------
     verdict : SampledVerdict
         :class:`lyapforce.sampled.SampledVerdict` (``sample_period`` in s, ``delay``,
-        ``stable``, ``spectral_radius``, ``samples``).
+        ``sensor``, ``stable``, ``spectral_radius``, ``samples``); a filter or delay of the
+        sensor is said.
     capped : SampledTuneResult, optional
         Given when the k_F ceiling was lowered to meet the sample period
         (:attr:`lyapforce.status.SamplePeriodStatus.MET_KF_CAPPED`): its ``kf_max_used`` and
@@ -186,7 +212,10 @@ def sampled_verdict_text(verdict: object, capped: object = None, *, plain: bool 
     str
     """
     v: Any = verdict
-    delay = " with a one-sample delay" if v.delay else ""
+    delay = " with a one-sample command delay" if v.delay else ""
+    sensor = getattr(v, "sensor", None)
+    if sensor is not None and (sensor.cutoff_hz is not None or sensor.delay_samples):
+        delay += f" and {sensor_text(sensor, plain=plain)}" if delay else f" with {sensor_text(sensor, plain=plain)}"
     text = (
         f"T = {fmt(v.sample_period, 4, unit='s', plain=plain)}{delay} (zero-order hold): sampled-data loop "
         f"{'stable' if v.stable else 'UNSTABLE'}, spectral radius {fmt(v.spectral_radius, 6, plain=plain)} "

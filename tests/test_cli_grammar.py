@@ -84,11 +84,28 @@ def test_the_sampled_data_verdict_is_one_sentence_in_both_styles():
     v = SimpleNamespace(sample_period=0.002, delay=True, stable=False, spectral_radius=1.0123456, samples=9)
     capped = SimpleNamespace(kf_max_used=3.25, rounds=4)
     plain = fmtmod.sampled_verdict_text(v, capped, plain=True)
-    assert plain == ("T = 0.002 s with a one-sample delay (zero-order hold): sampled-data loop UNSTABLE, "
+    assert plain == ("T = 0.002 s with a one-sample command delay (zero-order hold): sampled-data loop UNSTABLE, "
                      "spectral radius 1.01235 over 9 (B, k) vertices; k_F capped at 3.25 to meet it (4 designs)")
     stable = SimpleNamespace(**{**vars(v), "stable": True, "delay": False, "sample_period": 1.5e-7})
     text = fmtmod.sampled_verdict_text(stable)
     assert "sampled-data loop stable" in text and "1.5 × 10⁻⁷ s" in text and "capped" not in text
+
+
+def test_the_sampled_data_verdict_names_the_sensor_it_covers():
+    """A filtered or delayed force signal is part of what the verdict covers: it is said."""
+    from types import SimpleNamespace
+
+    from lyapforce.spec import SensorSpec
+
+    base = dict(sample_period=0.001, stable=True, spectral_radius=0.99, samples=9)
+    filt = SensorSpec(cutoff_hz=50.0, delay_samples=2)
+    text = fmtmod.sampled_verdict_text(SimpleNamespace(**base, delay=False, sensor=filt), plain=True)
+    assert text.startswith("T = 0.001 s with a 50 Hz low-pass force filter of order 1 and a 2-sample delay "
+                           "(zero-order hold)")
+    both = fmtmod.sampled_verdict_text(SimpleNamespace(**base, delay=True, sensor=SensorSpec(delay_samples=1)))
+    assert "with a one-sample command delay and an unfiltered force signal delayed by 1 sample" in both
+    ideal = fmtmod.sampled_verdict_text(SimpleNamespace(**base, delay=False, sensor=SensorSpec()))
+    assert "filter" not in ideal and "delay" not in ideal
 
 
 def test_the_linearised_verdict_is_one_sentence_in_both_styles():

@@ -14,7 +14,7 @@ import numpy as np
 from ..envelope import SPEED_RANGE, STIFFNESS_RANGE, EnvelopeStatus
 from ..job import Beyond, JobResult, Run, envelope_scope_text
 from ..status import SIMULATED
-from ._format import fmt, fmt_interval, fmt_vec
+from ._format import fmt, fmt_interval, fmt_vec, sensor_text
 from .math import MathConversionError, prose, to_typst
 from .wording import (
     CAMPAIGN_METRICS,
@@ -278,15 +278,6 @@ def _typst_or_empty(latex: str) -> str:
         return ""
 
 
-def _sensor_text(env: Any) -> str:
-    s = env.sensor
-    filt = "no force filter" if s.cutoff_hz is None else (
-        f"a {fmt(s.cutoff_hz)} Hz low-pass force filter of order {s.filter_order}")
-    if s.delay_samples:
-        filt += f" and a {s.delay_samples}-sample delay"
-    return filt
-
-
 def _envelope(job: JobResult) -> dict[str, Any] | None:
     """Section "Envelope": the three numbers with their scope, the checks and the notes, formatted."""
     env = job.envelope
@@ -317,7 +308,7 @@ def _envelope(job: JobResult) -> dict[str, Any] | None:
          "label": "k_max_continuous: largest stiffness for which the linearised continuous loop is "
          "stable, Routh–Hurwitz in closed form, worst at β = λ_M (N/m)", "value": continuous},
         {"id": "envelope-k-sampled",
-         "label": f"k_max_sampled: the same for the digital loop at {period} with {_sensor_text(env)} "
+         "label": f"k_max_sampled: the same for the digital loop at {period} with {sensor_text(env.sensor)} "
          "(exact zero-order hold; scan and bisection) (N/m)", "value": sampled},
         {"id": "envelope-speed",
          "label": f"approach_speed_max: largest set-point approach speed with no loss of contact after "

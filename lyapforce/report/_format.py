@@ -4,6 +4,6 @@ print the same digits by the same rule."""
 
 from __future__ import annotations
 
-from ..format import MINUS, fmt, fmt_interval, fmt_vec
+from ..format import MINUS, fmt, fmt_interval, fmt_vec, sensor_text
 
-__all__ = ["fmt", "fmt_vec", "fmt_interval", "MINUS"]
+__all__ = ["fmt", "fmt_vec", "fmt_interval", "MINUS", "sensor_text"]
