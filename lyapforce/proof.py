@@ -462,8 +462,7 @@ def _pencil_bounds(
     and ``B_Q``, so their mean-value enclosures over the joint box (slopes
     ``∂B_Q/∂q_n − μ(∂J/∂q_nᵀ J + Jᵀ ∂J/∂q_n)``) avoid the interval inverse of J, whose
     overestimation dominates otherwise. ``targets`` (the values the search needs) are tried
-    first, then a few bisection steps towards the centre's eigenvalues; the sharpest proved
-    ``μ`` is kept.
+    first, then one step towards the centre's eigenvalues; the sharpest proved ``μ`` is kept.
     """
     Jc, Mc, J, M, dJ, dM, dq = gen
     S, _ = _sym_parts(centre_B)
@@ -483,19 +482,19 @@ def _pencil_bounds(
         return lo > 0.0
 
     def sharpen(bound: float, est: float, target: float, sign: float) -> float:
-        # prove μ = target if it lies between the direct bound and the estimate, then
-        # bisect (a few steps) towards the estimate if it passed, towards the bound if not
+        # Prove μ = target if it lies between the direct bound and the estimate: if that fails
+        # the box is split anyway, so no more tests are spent on it; if it passes, one more
+        # test halfway towards the estimate tightens the reported bound. Otherwise one test
+        # halfway between bound and estimate. (Each test is a mean-value eigenvalue bound.)
         if not (sign * (est - bound) > 0) or sign * (bound - target) >= 0:
             return bound  # nothing to gain, or already good enough
-        good, bad = bound, est
-        mu = target if sign * (target - bound) > 0 and sign * (est - target) > 0 else 0.5 * (bound + est)
-        for _ in range(3):
-            if positive(mu, sign):
-                good = mu
-            else:
-                bad = mu
-            mu = 0.5 * (good + bad)
-        return good
+        if sign * (target - bound) > 0 and sign * (est - target) > 0:
+            if not positive(target, sign):
+                return bound
+            mu = 0.5 * (target + est)
+            return mu if positive(mu, sign) else target
+        mu = 0.5 * (bound + est)
+        return mu if positive(mu, sign) else bound
 
     lo_best = sharpen(lam_lo, float(w[0]), targets[0], 1.0)
     hi_best = sharpen(lam_hi, float(w[-1]), targets[1], -1.0)
@@ -933,6 +932,8 @@ class _Box:
     sigma: float = -math.inf
     phi_centre: float = math.nan  # φ at the centre (floating point; a guide only)
     sigma_centre: float = math.nan  # σ_min(J) at the centre, when it maps into the workspace
+    centre_inside: bool = False  # the centre maps into the workspace
+    dB_centre: np.ndarray | None = None  # ∂B/∂x at the centre (floating point), for phi_centre
 
 
 class _Attained:
@@ -1105,19 +1106,32 @@ def proven_bounds(
     count = 0
 
     def attain(b: _Box) -> None:
-        """Record the plant's values at the box centre (as attained when it lies in the workspace)."""
+        """Record the plant's values at the box centre (as attained when it lies in the workspace).
+
+        φ at the centre (a 1 ms floating-point search) is left to :func:`attain_phi`, which is
+        called only when the box's φ bound exceeds the attained φ: otherwise the centre's φ
+        (at most the bound) could not raise it.
+        """
         q, _x, inside = plant.centre(b.lo, b.hi)
         try:
             J, _Ji, Bf, dB, _ = robot._point_data(q)
         except np.linalg.LinAlgError:
             return
-        ph = float(phi_unit(dB)[0][0])
-        b.phi_centre = ph
+        b.dB_centre = dB
         if inside:
             w = np.linalg.eigvalsh(Bf)
             sg = float(np.linalg.svd(J, compute_uv=False)[-1])
             b.sigma_centre = sg
-            att.update(float(w[0]), float(w[-1]), ph, sg)
+            b.centre_inside = True
+            att.update(float(w[0]), float(w[-1]), 0.0, sg)
+
+    def attain_phi(b: _Box) -> float:
+        """φ at the box centre (computed once), recorded as attained when the centre is in W."""
+        if math.isnan(b.phi_centre) and b.dB_centre is not None:
+            b.phi_centre = float(phi_unit(b.dB_centre)[0][0])
+            if b.centre_inside:
+                att.phi = max(att.phi, b.phi_centre)
+        return b.phi_centre
 
     def evaluate(b: _Box) -> bool:
         """Bound the box; False when it certainly misses the workspace."""
@@ -1148,6 +1162,8 @@ def proven_bounds(
             targets = (att.lam_min * (1.0 - tol), att.lam_max * (1.0 + tol))
             b.lam_min, b.lam_max = _pencil_bounds(enc.pencil, b.lam_min, b.lam_max, enc.B_mv[0], targets)
         b.phi = _phi_frobenius(enc.D)
+        if b.phi > att.phi:
+            attain_phi(b)
         target = att.phi * (1.0 + tol) if att.phi > 0 else 0.0
         if b.phi <= target or not att.known or b.sigma <= 0.0:
             return True
@@ -1157,11 +1173,17 @@ def proven_bounds(
             (att.sigma - b.sigma) / att.sigma,
         ) > tol:
             return True
-        guide = b.phi_centre if math.isfinite(b.phi_centre) else _phi_mid(enc.D)
-        b.phi = min(b.phi, _phi_ub(enc.D, target, guide))
-        if b.phi > target and enc._ctx is not None and guide <= target:
+        guide = attain_phi(b)
+        if not math.isfinite(guide):
+            guide = _phi_mid(enc.D)
+        if enc._ctx is not None and guide <= target:
+            # The mean-value form of D is at least as tight as the direct one (it is met with
+            # it), so it is formed before the sphere covering, which then runs once.
             b.enc = enc = plant.refine_D(enc)
-            b.phi = min(b.phi, _phi_ub(enc.D, target, guide))
+            b.phi = min(b.phi, _phi_frobenius(enc.D))
+            if b.phi <= target:
+                return True
+        b.phi = min(b.phi, _phi_ub(enc.D, target, guide))
         return True
 
     def sigma_check(b: _Box) -> None:
