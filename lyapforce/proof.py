@@ -10,13 +10,14 @@ operation. Samples only guide the search (where to split, when to stop) and give
 The proof, for a Pinocchio arm on one IK branch over the workspace box ``W``:
 
 1. **The branch's image, enclosed.** A joint box ``Q0`` is built around the branch's IK
-   solutions on a grid of ``W`` (:meth:`lyapforce.robots.Robot.ik`, a guide only) and
-   *proved* to contain the whole image ``q_b(W)``: it contains the branch solution at the
-   centre of ``W``, and the forward kinematics of each of its six faces misses ``W``
-   (checked in ball arithmetic on face pieces, bisected until each one is excluded). The
-   branch solution ``q_b`` is continuous on the connected ``W``, so it cannot cross a face
-   and ``q_b(W) ⊂ Q0``. ``Q0`` is clipped to the joint limits, so the check also proves
-   that the branch stays within them over the box.
+   solutions on a grid of ``W`` (:meth:`lyapforce.robots.Robot.ik`, a guide only: grid
+   points where it finds no solution are left out) and *proved* to contain the whole image
+   ``q_b(W)``: it contains the branch solution ``q*`` at the centre of ``W``, and the
+   forward kinematics of each of its six faces misses ``W`` (checked in ball arithmetic on
+   face pieces, bisected until each one is excluded). The branch solution ``q_b`` is
+   continuous on the connected ``W``, so it cannot cross a face and ``q_b(W) ⊂ Q0``.
+   ``Q0`` is clipped to the joint limits, so the check also proves that the branch stays
+   within them over the box.
 2. **Plant quantities over joint boxes.** The search bisects ``Q0``. Each joint box is
    first shrunk to the configurations in it that can map into ``W`` (a preconditioned
    Gauss-Seidel step on the mean-value form of the forward kinematics); a box left empty,
@@ -52,11 +53,31 @@ boxes of ``W``. Boxes are bisected, worst first, until on each box the proven bo
 within ``tol`` (relative) of the best value actually attained (the sampled estimate, or a
 box centre inside ``W`` when that is more extreme), or a budget runs out.
 
-What is proved, exactly: every IK solution inside ``Q0`` of every point of the box
-satisfies the bounds, and the branch's solution, continued from the robot's own IK at the
-box centre, stays inside ``Q0`` wherever the branch reaches. That every point of the box is
-reachable on the branch is checked on a grid (and by the sampled estimate), not proved.
-The one modelling assumption is the meaning of a branch: a continuous IK solution over the
+**Reachability, proved.** That every point of ``W`` has an IK solution in ``Q0`` follows
+from three hypotheses, each checked by the code (a failing one refuses the box with a
+message naming it; there is no fallback):
+
+(i) the faces of ``Q0`` map outside ``W`` (step 1; :class:`ProofCoverageError` otherwise);
+(ii) σ_min(J) has a proved positive lower bound on every joint box the search keeps, and
+     the boxes it drops (or cuts off by contraction) hold no configuration mapping into
+     ``W`` (step 2 and 3; :class:`ProofSingularError` otherwise);
+(iii) ``fk(q*)`` lies in the interior of ``W``, proved in ball arithmetic at the seed
+      ``q*`` (the robot's IK at the centre; :class:`ProofCoverageError` otherwise).
+
+Then ``f = fk`` restricted to ``U = int Q0 ∩ fk⁻¹(int W)`` is a local homeomorphism onto
+an open subset of ``int W`` (inverse function theorem, by (ii)), and proper: for a compact
+``K ⊂ int W``, ``fk⁻¹(K) ∩ Q0`` is closed in the compact ``Q0`` and misses its boundary
+by (i), so it is a compact subset of ``U``. A proper map into a locally compact Hausdorff
+space is closed, so ``f(U)`` is open and closed in the connected ``int W``, and non-empty
+by (iii): ``f(U) = int W`` (``f`` is a covering map, and the branch is its lift through
+``q*``). A point on the boundary of ``W`` is a limit of interior points whose solutions in
+the compact ``Q0`` have a convergent subsequence, whose limit solves it by continuity. So
+every point of the box is reachable with a solution in ``Q0`` — proved, not sampled.
+
+What is proved, exactly: every point of the box has an IK solution inside ``Q0``; every
+IK solution inside ``Q0`` of every point of the box satisfies the bounds; and the branch's
+solution, continued from the robot's own IK at the box centre, stays inside ``Q0``. The
+one modelling assumption is the meaning of a branch: a continuous IK solution over the
 box. A box reaching a point where σ_min(J) is below
 ``tolerances.SIGMA_MIN_J_THRESHOLD`` while the proven lower bound there is not positive is
 refused as touching (or nearing) a singularity, as the sampled search refuses it.
@@ -652,6 +673,8 @@ class _ChainPlant:
         self.q_lo = robot.q_lower - atol
         self.q_hi = robot.q_upper + atol
         self.face_pieces = 0
+        self.seed: np.ndarray | None = None  # q* of the reachability proof, set by root_boxes
+        self.face_hit: tuple | None = None  # (joint, q, x) of the last face point found inside W
 
     # -- the initial joint box
     def _ik(self, x: np.ndarray, q_guess: np.ndarray | None) -> np.ndarray:
@@ -663,7 +686,12 @@ class _ChainPlant:
             ) from None
 
     def _image_hull(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Hull of the branch's IK solutions on a 5×5×5 grid of the box (a guide only)."""
+        """Hull of the branch's IK solutions on a 5×5×5 grid of the box (a guide only).
+
+        Only the centre's solution is required (it is the seed ``q*`` of the reachability
+        proof); a grid point where the IK finds no solution on the branch is left out of the
+        hull, since whether the box is reachable is decided by the proof, not by the grid.
+        """
         lo, hi = self.w_lo, self.w_hi
         centre = 0.5 * (lo + hi)
         q_c = self._ik(centre, None)
@@ -673,10 +701,22 @@ class _ChainPlant:
         xs, qs = [centre], [q_c]
         for p in pts[order]:
             near = int(np.argmin(np.sum((np.array(xs) - p) ** 2, axis=1)))
-            qs.append(self._ik(p, qs[near]))
+            # Newton from the nearest solution only (no restarts from the branch's seeds,
+            # which cost ~0.1 s a point where there is no solution)
+            q = self.robot._newton(p, qs[near])
+            q = None if q is None else self.robot._wrap(q)
+            if q is None or not self.robot._branch_ok(q, self.branch):
+                continue
+            qs.append(q)
             xs.append(p)
         Qs = np.array(qs)
         return q_c, Qs.min(axis=0), Qs.max(axis=0)
+
+    def seed_inside(self, q: np.ndarray) -> bool:
+        """Hypothesis (iii) of the reachability proof: ``fk(q)`` lies in the interior of W
+        (proved in ball arithmetic at the exact float ``q``)."""
+        p = self.ev.fk([arb(float(v)) for v in q])
+        return all(down(p[i]) > self.w_lo[i] and up(p[i]) < self.w_hi[i] for i in range(3))
 
     def _misses(self, Q: list[arb]) -> bool:
         """True if the forward kinematics of the joint box certainly misses the workspace."""
@@ -708,6 +748,13 @@ class _ChainPlant:
             self.face_pieces += 1
             if self._misses([hull(a[i], b[i]) for i in range(3)]):
                 continue
+            # A piece whose centre maps into W disproves the face (up to rounding): stop
+            # bisecting, a wider margin may still succeed.
+            q_mid = 0.5 * (a + b)
+            x_mid = self.robot.fk(q_mid)
+            if np.all(x_mid > self.w_lo) and np.all(x_mid < self.w_hi):
+                self.face_hit = (k, q_mid, x_mid)
+                return False
             j = max(others, key=lambda i: b[i] - a[i])
             if b[j] - a[j] < min_w or time.perf_counter() > deadline:
                 return False
@@ -719,7 +766,17 @@ class _ChainPlant:
         return True
 
     def root_boxes(self, deadline: float) -> list[tuple[np.ndarray, np.ndarray]]:
+        """``[Q0]``: a joint box whose six faces map outside W (hypothesis (i) of the
+        reachability proof), holding a seed ``q*`` with ``fk(q*)`` in the interior of W
+        (hypothesis (iii)); see the module docstring."""
         q_c, qmin, qmax = self._image_hull()
+        if not self.seed_inside(q_c):
+            raise ProofCoverageError(
+                f"{self.robot.name}: the {self.branch!r} branch's IK solution q = {_fmt(q_c)} at "
+                "the box centre could not be proved (ball arithmetic) to map inside the box, so "
+                "the box cannot be proved reachable on the branch. Check the box (is it flat, or "
+                "the IK inaccurate there?)."
+            )
         span = qmax - qmin
         for margin in (0.25, 0.6, 1.5):
             lo = np.maximum(qmin - margin * span - 0.02, self.q_lo)
@@ -732,14 +789,22 @@ class _ChainPlant:
                         break
                 if not ok:
                     break
-            if ok:
+            if ok and np.all(q_c >= lo) and np.all(q_c <= hi):
+                self.seed = q_c
                 return [(lo, hi)]
             if time.perf_counter() > deadline:
                 break
+        hit = ""
+        if self.face_hit is not None:
+            k, qh, xh = self.face_hit
+            hit = (f" (the face of joint {k + 1} at q = {_fmt(qh)} maps to x = {_fmt(xh)} m, inside "
+                   "the box)")
         raise ProofCoverageError(
-            f"{self.robot.name}: could not prove a joint box containing the {self.branch!r} branch's "
-            f"image of the workspace (around q = {_fmt(q_c)}): the branch comes close to a joint "
-            "limit or to another branch there. Shrink or move the box."
+            f"{self.robot.name}: could not prove a joint box around the {self.branch!r} branch's "
+            f"solution q = {_fmt(q_c)} whose faces all map outside the box{hit}, so neither the "
+            "branch's image nor the reachability of every point on the branch can be proved: part "
+            "of the box may be out of the arm's reach on the branch, or the branch comes close to "
+            "a joint limit or to another branch there. Shrink or move the box."
         )
 
     def centre(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -1265,6 +1330,12 @@ def proven_bounds(
                 heapq.heappush(heap, (-_excess(c, att, tol), serial, c))
     if not done:
         raise ProofCoverageError(f"{robot.name}: no joint box maps into the workspace; check the box.")
+    # Hypothesis (ii) of the reachability proof (module docstring): J is proved nonsingular on
+    # every kept joint box; the dropped boxes and the parts cut off by the contraction hold no
+    # configuration that maps into W. (A finished box always has σ > 0; checked, not assumed.)
+    for b in done:
+        if not (b.enc is not None and b.sigma > 0.0):
+            raise refuse_singular(b)
     return _result(done, att, robot, br, ws, em, tol, count, t0, sampled, xi, ball_inside, notes, plant)
 
 

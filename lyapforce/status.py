@@ -88,9 +88,11 @@ class BoundsKind(Described):
         "Bounds proved by branch and bound in validated (outward-rounded ball) arithmetic: "
         "λ_m ≤ eig B(x) ≤ λ_M and Φ ≥ ‖Σ e_i ∂B/∂x_i‖ for every point x of the workspace box "
         "and ‖e‖ ≤ e_max, on the IK branch(es) named, for the arm model. No proven number rests "
-        "on a sample; what is assumed is the meaning of a branch, \"a continuous IK solution "
-        "over the box\", and that every point of the box is reachable on the branch is "
-        "checked on a grid, not proved. The certificate then holds for the arm over the box, "
+        "on a sample, and that every point of the box is reachable on the branch is proved too "
+        "(the joint box's faces map outside the workspace, J is proved nonsingular wherever "
+        "the workspace's preimage lies, and one solution maps inside: the forward kinematics "
+        "is then onto). What is assumed is the meaning of a branch, \"a continuous IK "
+        "solution over the box\". The certificate then holds for the arm over the box, "
         "while ‖x − x∞‖ ≤ e_max stays inside it.",
         "",
     )

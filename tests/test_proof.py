@@ -325,3 +325,32 @@ def test_worst_case_budget_out_claims_no_bounds(arms):
         proof.proven_bounds(robot, ws, tol=1e-6, max_boxes=4, time_limit=60)
     assert err.value.partial is None
     assert "is not proved" in str(err.value)
+
+
+# --------------------------------------------------------------------------- reachability
+def test_box_partly_beyond_reach_is_refused_naming_the_failed_hypothesis(arms):
+    """A box whose centre is reachable but whose far side (x > 0.8505 m) is beyond the UR5's
+    reach: reachability is proved, not sampled, so the proof must refuse the box and say
+    which hypothesis failed (a face of the joint box maps into the box)."""
+    robot = arms["ur5"]
+    branch = _reachable(robot, (0.849, 0.0, 0.1))[0]
+    with pytest.raises(LyapforceError):  # the far side is out of reach indeed
+        robot.ik(np.array([0.852, 0.0, 0.1]), branch=branch)
+    ws = Workspace((0.846, -0.002, 0.098), (0.852, 0.002, 0.102), 0.001, branch)
+    with pytest.raises(proof.ProofCoverageError, match="faces all map outside the box") as info:
+        proof.proven_bounds(robot, ws, tol=0.1, time_limit=30, run_sampled=False)
+    assert "reachability of every point on the branch can be proved" in str(info.value)
+    assert "maps to x = " in str(info.value)  # the face point found inside the box
+
+
+def test_reachability_seed_is_proved_inside_the_box(arms):
+    """Hypothesis (iii): fk of the seed lies in the interior of W, in ball arithmetic."""
+    robot = arms["ur5"]
+    c = np.array([0.4, 0.0, 0.15])
+    branch = _reachable(robot, c)[0]
+    lo, hi = c - 0.01, c + 0.01
+    plant = proof._ChainPlant(robot, branch, lo, hi)
+    assert plant.seed_inside(robot.ik(c, branch=branch))
+    assert not plant.seed_inside(robot.ik(c + np.array([0.0, 0.0, 0.0101]), branch=branch))
+    q_lo, q_hi = plant.root_boxes(deadline=math.inf)[0]
+    assert plant.seed is not None and np.all(plant.seed >= q_lo) and np.all(plant.seed <= q_hi)

@@ -214,7 +214,8 @@ def test_proven_kind_says_what_it_covers() -> None:
     text = BoundsKind.PROVEN.describe()
     assert BoundsKind.PROVEN == "proven" and BoundsKind.PROVEN.proved
     assert "every point x of the workspace box" in text and "a continuous IK solution over the box" in text
-    assert "checked on a grid, not proved" in text  # the stated assumption of proof.py
+    # reachability is proved by proof.py (its module docstring), no longer checked on a grid
+    assert "reachable on the branch is proved" in text and "grid" not in text
     for kind in BoundsKind:
         assert kind.scope_phrase and kind.assumption  # every kind has its wording
 
