@@ -244,3 +244,39 @@ def test_cli_proof_worst_case_lists_every_branch() -> None:
     assert d["phi"] == max(b["phi"] for b in parts)
     for b in parts:
         _encloses(b, {k: b["sampled_" + k] for k in ("lambda_min", "lambda_max", "phi", "sigma_min_J")})
+
+
+# --------------------------------------------------------------------------- the UR5 example
+def test_ur5_proven_example_job_and_report_say_proven(monkeypatch: pytest.MonkeyPatch) -> None:
+    """examples/ur5_proven.toml: the UR5 problem whose error ball fits its box, bounds proven;
+    the report's summary and report.json say "proven" (never "sampled estimate")."""
+    import dataclasses
+    from pathlib import Path
+
+    import lyapforce.job as job_module
+    from lyapforce.job import job_document, run_job
+    from lyapforce.report.wording import summary_groups, verdict_text
+    from lyapforce.spec import load_problem
+
+    problem = load_problem(Path(__file__).resolve().parents[1] / "examples" / "ur5_proven.toml")
+    assert problem.robot.name == "ur5" and problem.workspace.method == "proven"
+    # the job's quick settings cut further (as in test_workflow): the bounds are what is tested
+    monkeypatch.setattr(job_module, "QUICK", dataclasses.replace(
+        job_module.QUICK, duration=0.05, campaign_runs=1, region_points=5, trace_points=20))
+    job = run_job(problem, show_progress=False, quick=True)
+    d = job.design
+    assert d.bounds.kind is BoundsKind.PROVEN and d.bounds.proof is not None
+    p = d.bounds.proof
+    assert p.kind == "proven" and p.within_tol and p.error_ball_inside is True
+    assert p.branch == problem.workspace.branch and p.sigma_min_J > 0
+    assert (d.plant.lambda_min, d.plant.lambda_max, d.plant.phi) == (p.lambda_min, p.lambda_max, p.phi)
+    # the proven values bracket the sampled estimate the proof ran beside
+    assert p.lambda_min <= p.sampled_lambda_min and p.lambda_max >= p.sampled_lambda_max
+    assert p.phi >= p.sampled_phi
+    theorem = {r["label"]: r["value"] for r in summary_groups(job)[0]["rows"]}
+    assert theorem["plant bounds λ_M, Φ (kg)"].endswith("(proven)")
+    assert "bounds proven over the workspace box" in theorem["assumptions"]
+    assert not any("sampled estimate" in str(v) for v in theorem.values())
+    assert "(proven)" in verdict_text(job)
+    doc = json.loads(json.dumps(job_document(job)))  # what report.json holds
+    assert doc["bounds"]["kind"] == "proven"
