@@ -1052,6 +1052,7 @@ def proven_bounds(
     time_limit: float = DEFAULT_TIME_LIMIT,
     sampled: BoundsResult | None = None,
     run_sampled: bool = True,
+    workers: int | None = None,
 ) -> ProvenBounds:
     """Prove λ_m, λ_M (37), Φ (28) and a lower bound of σ_min(J) over ``workspace``.
 
@@ -1083,6 +1084,11 @@ def proven_bounds(
         :func:`lyapforce.bounds.compute_bounds` when omitted and ``run_sampled``).
     run_sampled : bool
         Run the sampled estimate when none is given (it only guides the search).
+    workers : int, optional
+        For ``branch="worst"``: processes proving the branches side by side (forked from this
+        one; default: one per branch, at most one per CPU; 1: one after the other here). The
+        time budget is one deadline for all of them; the box budget is shared out equally
+        between the branches when they run side by side.
 
     Returns
     -------
@@ -1133,7 +1139,7 @@ def proven_bounds(
     if br == WORST and isinstance(robot, PinocchioRobot):
         return _worst_over_branches(
             robot, ws, em=em, x_inf=x_inf, tol=tol, max_boxes=max_boxes, t0=t0,
-            time_limit=float(time_limit), run_sampled=run_sampled,
+            time_limit=float(time_limit), run_sampled=run_sampled, workers=workers,
         )
     if isinstance(robot, PointRobot):
         plant: _ChainPlant | _PointPlant = _PointPlant(robot, lo, hi)
@@ -1368,6 +1374,7 @@ def _worst_over_branches(
     t0: float,
     time_limit: float,
     run_sampled: bool,
+    workers: int | None = None,
 ) -> ProvenBounds:
     """``branch="worst"``: prove each branch reachable at the box centre, keep the worst case."""
     centre = 0.5 * (np.asarray(ws.lower, dtype=float) + np.asarray(ws.upper, dtype=float))
@@ -1390,7 +1397,21 @@ def _worst_over_branches(
             f"proved (branches proved so far: {done}); raise max_boxes/time_limit or shrink the box."
         )
 
-    for b in names:
+    n_workers = _branch_workers(workers, len(names))
+    if n_workers > 1:
+        kw = {"e_max": em, "x_inf": x_inf, "tol": tol, "max_boxes": max(1, max_boxes // len(names)),
+              "run_sampled": run_sampled}
+        for b, out in zip(names, _prove_branches_forked(robot, ws, names, kw, t0 + time_limit, n_workers),
+                          strict=True):
+            if isinstance(out, ProvenBounds):
+                parts.append(out)
+                continue
+            kind, message, extra = out
+            if kind == "ProofBudgetError":
+                raise not_proved(f"branch {b}: {message}")
+            raise (ProofSingularError(message, **extra) if kind == "ProofSingularError"
+                   else ProofCoverageError(message))
+    for b in names if n_workers <= 1 else ():
         left = time_limit - (time.perf_counter() - t0)
         used = sum(p.boxes for p in parts)
         if left <= 0 or used >= max_boxes:
@@ -1451,6 +1472,66 @@ def _worst_over_branches(
             f"sigma_min_J from {ps.branch}",
         ),
     )
+
+
+def _branch_workers(workers: int | None, branches: int) -> int:
+    """Processes for proving ``branches`` branches (see :func:`proven_bounds`'s ``workers``)."""
+    import multiprocessing as mp
+    import os
+
+    if "fork" not in mp.get_all_start_methods():
+        return 1
+    if workers is None:
+        return max(1, min(branches, os.cpu_count() or 1))
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise SpecError("workers", f"must be an integer >= 1, got {workers!r}.")
+    return min(int(workers), branches)
+
+
+#: The arm of the branch proofs running in forked processes (inherited, never pickled).
+_FORKED: dict[str, Robot] = {}
+
+
+def _prove_branch(branch: str, ws: Workspace, kw: dict, deadline: float) -> ProvenBounds | tuple:
+    """One branch's proof in a worker: the result, or ``(error class name, message, extra)``."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent takes Ctrl-C and ends the pool
+    left = deadline - time.perf_counter()
+    if left <= 0:
+        return ("ProofBudgetError", "the time budget ran out before this branch started.", {})
+    try:
+        return proven_bounds(_FORKED["robot"], ws, branch=branch, time_limit=left, **kw)
+    except ProofError as exc:
+        extra = ({"x": exc.x, "q": exc.q, "sigma": exc.sigma}
+                 if isinstance(exc, ProofSingularError) else {})
+        return (type(exc).__name__, str(exc), extra)
+
+
+def _prove_branches_forked(
+    robot: Robot, ws: Workspace, names: Sequence[str], kw: dict, deadline: float, workers: int
+) -> list[ProvenBounds | tuple]:
+    """The branch proofs on ``workers`` forked processes, in the order of ``names``."""
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    _FORKED["robot"] = robot
+    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork"))
+    futures = [pool.submit(_prove_branch, b, ws, kw, deadline) for b in names]
+    try:
+        out = [f.result() for f in futures]
+    except BaseException:
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for proc in procs:
+            proc.terminate()
+        for proc in procs:
+            proc.join(timeout=5.0)
+        raise
+    finally:
+        _FORKED.clear()
+    pool.shutdown(wait=True)
+    return out
 
 
 def _fmt(v: np.ndarray | Sequence[float]) -> str:

@@ -354,3 +354,17 @@ def test_reachability_seed_is_proved_inside_the_box(arms):
     assert not plant.seed_inside(robot.ik(c + np.array([0.0, 0.0, 0.0101]), branch=branch))
     q_lo, q_hi = plant.root_boxes(deadline=math.inf)[0]
     assert plant.seed is not None and np.all(plant.seed >= q_lo) and np.all(plant.seed <= q_hi)
+
+
+def test_worst_case_branches_side_by_side_match_one_after_the_other(arms):
+    """``workers``: the branch proofs run in forked processes give the very same bounds."""
+    robot = arms["ur5"]
+    ws = _box((0.4, 0.0, 0.15), 0.0005)
+    seq = proof.proven_bounds(robot, ws, branch=proof.WORST, tol=0.1, workers=1, run_sampled=False)
+    par = proof.proven_bounds(robot, ws, branch=proof.WORST, tol=0.1, workers=2, run_sampled=False)
+    assert [b.branch for b in par.branches] == [b.branch for b in seq.branches]
+    for q in proof._QUANTITIES:
+        assert getattr(par, q) == getattr(seq, q)
+    assert par.boxes == seq.boxes
+    with pytest.raises(SpecError, match="workers"):
+        proof.proven_bounds(robot, ws, branch=proof.WORST, workers=0, run_sampled=False)
