@@ -1398,6 +1398,7 @@ def _worst_over_branches(
         )
 
     n_workers = _branch_workers(workers, len(names))
+    budget_out: list[tuple[str, str, ProvenBounds | None]] = []
     if n_workers > 1:
         kw = {"e_max": em, "x_inf": x_inf, "tol": tol, "max_boxes": max(1, max_boxes // len(names)),
               "run_sampled": run_sampled}
@@ -1406,11 +1407,25 @@ def _worst_over_branches(
             if isinstance(out, ProvenBounds):
                 parts.append(out)
                 continue
-            kind, message, extra = out
+            kind, message, extra, partial = out
             if kind == "ProofBudgetError":
-                raise not_proved(f"branch {b}: {message}")
+                budget_out.append((b, message, partial))
+                continue
             raise (ProofSingularError(message, **extra) if kind == "ProofSingularError"
                    else ProofCoverageError(message))
+        if budget_out:
+            # Every branch ran to its end: when each one left valid bounds (proved, or the best
+            # proven so far), their worst case bounds the worst case — reported as partial.
+            partials = [p for _, _, p in budget_out]
+            err = not_proved("; ".join(f"branch {b}: {m}" for b, m, _ in budget_out))
+            if all(p is not None for p in partials):
+                combined = _worst_case(parts + partials, names, ws, t0)  # type: ignore[operator]
+                order = {b: k for k, b in enumerate(names)}
+                combined = dataclasses.replace(
+                    combined, branches=tuple(sorted(combined.branches, key=lambda p: order[p.branch]))
+                )
+                err = ProofBudgetError(str(err), partial=combined)
+            raise err
     for b in names if n_workers <= 1 else ():
         left = time_limit - (time.perf_counter() - t0)
         used = sum(p.boxes for p in parts)
@@ -1425,6 +1440,12 @@ def _worst_over_branches(
             )
         except ProofBudgetError as exc:
             raise not_proved(f"branch {b}: {exc}") from None
+
+    return _worst_case(parts, names, ws, t0)
+
+
+def _worst_case(parts: list[ProvenBounds], names: Sequence[str], ws: Workspace, t0: float) -> ProvenBounds:
+    """The worst case over the branch results ``parts`` (one per branch of ``names``)."""
 
     def pick(key: str, worst: str) -> ProvenBounds:
         f = min if worst == "min" else max
@@ -1493,19 +1514,19 @@ _FORKED: dict[str, Robot] = {}
 
 
 def _prove_branch(branch: str, ws: Workspace, kw: dict, deadline: float) -> ProvenBounds | tuple:
-    """One branch's proof in a worker: the result, or ``(error class name, message, extra)``."""
+    """One branch's proof in a worker: the result, or ``(error class, message, extra, partial)``."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent takes Ctrl-C and ends the pool
     left = deadline - time.perf_counter()
     if left <= 0:
-        return ("ProofBudgetError", "the time budget ran out before this branch started.", {})
+        return ("ProofBudgetError", "the time budget ran out before this branch started.", {}, None)
     try:
         return proven_bounds(_FORKED["robot"], ws, branch=branch, time_limit=left, **kw)
     except ProofError as exc:
         extra = ({"x": exc.x, "q": exc.q, "sigma": exc.sigma}
                  if isinstance(exc, ProofSingularError) else {})
-        return (type(exc).__name__, str(exc), extra)
+        return (type(exc).__name__, str(exc), extra, exc.partial)
 
 
 def _prove_branches_forked(

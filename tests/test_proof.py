@@ -319,12 +319,27 @@ def test_worst_case_budget_out_claims_no_bounds(arms):
     # The worst case over branches needs every branch: when the budget runs out on one, no
     # partial result may stand for "worst" (one branch's bounds would understate it: a bench
     # run saw a "proven" λ_M below the sampled worst case that way).
+    # One after the other, the search stops at the first branch out of budget: no partial.
+    # Side by side, every branch runs to its end; a partial is then the worst case over all
+    # of them (each branch's best proven bounds), which must bound the sampled worst case.
     robot = arms["ur5"]
     ws = _box((0.42, 0.05, 0.2), 0.002, "worst")
     with pytest.raises(proof.ProofBudgetError) as err:
-        proof.proven_bounds(robot, ws, tol=1e-6, max_boxes=4, time_limit=60)
+        proof.proven_bounds(robot, ws, tol=1e-6, max_boxes=4, time_limit=60, workers=1)
     assert err.value.partial is None
     assert "is not proved" in str(err.value)
+    with pytest.raises(proof.ProofBudgetError) as err:
+        proof.proven_bounds(robot, ws, tol=1e-6, max_boxes=4, time_limit=60, workers=2)
+    assert "is not proved" in str(err.value)
+    part = err.value.partial
+    if part is not None:
+        assert part.branch == proof.WORST and not part.within_tol
+        assert sorted(b.branch for b in part.branches) == sorted(_reachable(robot, (0.42, 0.05, 0.2)))
+        assert part.lambda_max == max(b.lambda_max for b in part.branches)
+        assert part.phi == max(b.phi for b in part.branches)
+        assert part.lambda_min == min(b.lambda_min for b in part.branches)
+        worst = compute_bounds(robot, ws, samples=32, show_progress=False)
+        _assert_encloses(part, worst.lambda_min, worst.lambda_max, worst.phi, worst.sigma_min_J)
 
 
 # --------------------------------------------------------------------------- reachability
