@@ -622,6 +622,7 @@ class _Enclosure:
     B_mv: tuple | None = None  # (centre, slopes, steps): B ∈ centre + Σ slopes_n steps_n
     J_mv: tuple | None = None
     pencil: tuple | None = None  # (J_c, B_Q,c, J, B_Q, ∂J/∂q, ∂B_Q/∂q, steps) for _pencil_bounds
+    maps_inside: bool = False  # fk of the whole box is proved to lie in W
 
 
 def _intersect(A: arb_mat, B: arb_mat) -> arb_mat:
@@ -865,12 +866,14 @@ class _ChainPlant:
         kin = self.ev.evaluate(Q)
         kc = self.ev.evaluate(Qc)
         dq = [Q[k] - Qc[k] for k in range(3)]
+        inside = True
         for i in range(3):  # fk(Q) ⊂ fk(q_c) + J(Q)(Q − q_c), met with the direct enclosure
             p = kc.p[i] + kin.J[i, 0] * dq[0] + kin.J[i, 1] * dq[1] + kin.J[i, 2] * dq[2]
             if p.overlaps(kin.p[i]):
                 p = p.intersection(kin.p[i])
             if not (up(p) >= self.w_lo[i] and down(p) <= self.w_hi[i]):
                 return "outside"
+            inside = inside and down(p) >= self.w_lo[i] and up(p) <= self.w_hi[i]
 
         def mv(box: arb_mat, d: Sequence[arb_mat], centre: arb_mat) -> arb_mat:
             # mean value in q: F(Q) ⊂ F(q_c) + Σ_k ∂F/∂q_k(Q)(Q_k − q_c,k), met with F(Q) itself
@@ -887,7 +890,7 @@ class _ChainPlant:
             return None
         B = _intersect(B_box, Bc + Bj.d[0] * dq[0] + Bj.d[1] * dq[1] + Bj.d[2] * dq[2])
         return _Enclosure(
-            B=B, D=D_box, J=J, q_centre=qc, _ctx=(Q, dq, J, M, Dc, kc),
+            B=B, D=D_box, J=J, q_centre=qc, _ctx=(Q, dq, J, M, Dc, kc), maps_inside=inside,
             B_mv=(Bc, Bj.d, dq), J_mv=(kc.J, kin.dJ, dq),
             pencil=(kc.J, kc.M, J, M, kin.dJ, kin.dM, dq),
         )
@@ -997,6 +1000,7 @@ class _Box:
     sigma: float = -math.inf
     phi_centre: float = math.nan  # φ at the centre (floating point; a guide only)
     sigma_centre: float = math.nan  # σ_min(J) at the centre, when it maps into the workspace
+    maps_inside: bool = False  # a parent's fk enclosure lies in W (so does this box's image)
     centre_inside: bool = False  # the centre maps into the workspace
     dB_centre: np.ndarray | None = None  # ∂B/∂x at the centre (floating point), for phi_centre
 
@@ -1086,9 +1090,9 @@ def proven_bounds(
         Run the sampled estimate when none is given (it only guides the search).
     workers : int, optional
         For ``branch="worst"``: processes proving the branches side by side (forked from this
-        one; default: one per branch, at most one per CPU; 1: one after the other here). The
-        time budget is one deadline for all of them; the box budget is shared out equally
-        between the branches when they run side by side.
+        one; default: one per branch, at most one per CPU; 1: one after the other here). Side
+        by side, each branch gets ``workers / branches`` of the time budget and
+        ``1 / branches`` of the box budget, and all end by the one deadline.
 
     Returns
     -------
@@ -1208,10 +1212,12 @@ def proven_bounds(
         """Bound the box; False when it certainly misses the workspace."""
         nonlocal count
         count += 1
-        shrunk = plant.contract(b.lo, b.hi)
-        if shrunk is None:
-            return False
-        b.lo, b.hi = shrunk
+        if not b.maps_inside:
+            # (inside a box whose whole image lies in W, the contraction has nothing to cut)
+            shrunk = plant.contract(b.lo, b.hi)
+            if shrunk is None:
+                return False
+            b.lo, b.hi = shrunk
         enc = plant.enclose(b.lo, b.hi)
         if isinstance(enc, str):
             return False
@@ -1330,7 +1336,7 @@ def proven_bounds(
             )
         a1, b1, a2, b2 = split(b)
         for clo, chi in ((a1, b1), (a2, b2)):
-            c = _Box(clo, chi)
+            c = _Box(clo, chi, maps_inside=b.enc is not None and b.enc.maps_inside)
             if evaluate(c):
                 serial += 1
                 heapq.heappush(heap, (-_excess(c, att, tol), serial, c))
@@ -1513,12 +1519,14 @@ def _branch_workers(workers: int | None, branches: int) -> int:
 _FORKED: dict[str, Robot] = {}
 
 
-def _prove_branch(branch: str, ws: Workspace, kw: dict, deadline: float) -> ProvenBounds | tuple:
+def _prove_branch(
+    branch: str, ws: Workspace, kw: dict, deadline: float, share: float
+) -> ProvenBounds | tuple:
     """One branch's proof in a worker: the result, or ``(error class, message, extra, partial)``."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent takes Ctrl-C and ends the pool
-    left = deadline - time.perf_counter()
+    left = min(deadline - time.perf_counter(), share)
     if left <= 0:
         return ("ProofBudgetError", "the time budget ran out before this branch started.", {}, None)
     try:
@@ -1538,7 +1546,10 @@ def _prove_branches_forked(
 
     _FORKED["robot"] = robot
     pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork"))
-    futures = [pool.submit(_prove_branch, b, ws, kw, deadline) for b in names]
+    # Each branch gets its share of the time (workers × budget / branches), so that every one
+    # starts and, when the budget runs out, leaves its best bounds for the worst case.
+    share = (deadline - time.perf_counter()) * workers / len(names)
+    futures = [pool.submit(_prove_branch, b, ws, kw, deadline, share) for b in names]
     try:
         out = [f.result() for f in futures]
     except BaseException:
