@@ -90,8 +90,11 @@ def _skew(z: Vec) -> arb_mat:
 
 
 
+_ZERO: Vec = [arb(0), arb(0), arb(0)]  # shared: vectors are never modified in place
+
+
 def _zero() -> Vec:
-    return [arb(0), arb(0), arb(0)]
+    return _ZERO
 
 
 # --------------------------------------------------------------------------- first-order jets
@@ -219,8 +222,11 @@ def jet(Q: list) -> list[DNum]:
 
 def _entries_matrix(rows: list[list]):  # noqa: ANN202 - arb_mat or DMat
     """An arb_mat from arb entries, or a DMat when some entry is a jet."""
-    if not any(isinstance(x, DNum) for row in rows for x in row):
+    try:  # arb entries, the common case: no scan of the entries for jets
         return arb_mat(rows)
+    except TypeError:  # "cannot create arb from type DNum"
+        if not any(isinstance(x, DNum) for row in rows for x in row):
+            raise
     v = arb_mat([[x.v if isinstance(x, DNum) else x for x in row] for row in rows])
     d = [
         arb_mat([[x.d[k] if isinstance(x, DNum) else arb(0) for x in row] for row in rows])

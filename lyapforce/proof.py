@@ -371,7 +371,8 @@ def _gershgorin(T: arb_mat, k: int, lower: bool) -> float:
 
 
 def _eig_bounds_mv(
-    box: arb_mat, centre: arb_mat, slopes: Sequence[arb_mat], steps: Sequence[arb]
+    box: arb_mat, centre: arb_mat, slopes: Sequence[arb_mat], steps: Sequence[arb],
+    direct: bool = True,
 ) -> tuple[float, float]:
     """``(lo, hi)`` bracketing the eigenvalues of every symmetric ``A`` in ``box`` that also lies in
     the mean-value set ``centre + Σ_n slopes_n steps_n``; tight to first order.
@@ -381,9 +382,10 @@ def _eig_bounds_mv(
     eigenvalues themselves. Gershgorin discs (scaled, second order in the off-diagonal part)
     bound the eigenvalues of ``T``; Ostrowski's theorem (``λ_k(VᵀAV) = θ_k λ_k(A)`` with
     ``θ_k`` between the extreme eigenvalues of ``VᵀV``) carries them back to ``A``.
-    Falls back to :func:`_eig_bounds` when that is tighter.
+    Falls back to :func:`_eig_bounds` when that is tighter (``direct=False``: that bound is
+    not computed, and ``(-inf, inf)`` stands for it).
     """
-    lo0, hi0 = _eig_bounds(box)
+    lo0, hi0 = _eig_bounds(box) if direct else (-math.inf, math.inf)
     S, _ = _sym_parts(centre)
     if not np.all(np.isfinite(S)):
         return lo0, hi0
@@ -499,8 +501,8 @@ def _pencil_bounds(
         Ac = (Mc - JtJ_c * m) * sign
         An = [(dM[n] - dJtJ[n] * m) * sign for n in range(3)]
         Ab = (M - JtJ * m) * sign
-        lo, _ = _eig_bounds_mv(Ab, Ac, An, dq)
-        return lo > 0.0
+        lo, _ = _eig_bounds_mv(Ab, Ac, An, dq, direct=False)
+        return lo > 0.0 or _eig_bounds(Ab)[0] > 0.0  # the direct bound only when needed
 
     def sharpen(bound: float, est: float, target: float, sign: float) -> float:
         # Prove μ = target if it lies between the direct bound and the estimate: if that fails
@@ -553,6 +555,27 @@ def _phi_frobenius(D: Sequence[arb_mat]) -> float:
             G[j, i] = s
     _, hi = _eig_bounds(G)
     return up(arb(max(hi, 0.0)).sqrt())
+
+
+def _phi_ascent(dB: np.ndarray, e0: np.ndarray, iters: int = 10) -> tuple[float, np.ndarray]:
+    """φ of one float tensor ``dB`` (3, 3, 3) by the alternating ascent of
+    :func:`lyapforce.bounds.phi_unit` from the unit direction ``e0`` (a guide, not a bound).
+
+    Each value is attained: ``φ ≥ ‖Σ e'_i D_i‖ ≥ |vᵀ(Σ e'_i D_i)v| = ‖w‖`` for
+    ``w_i = vᵀD_i v`` and ``e' = w/‖w‖``, so the result is a lower estimate of φ, as an
+    attained value must be.
+    """
+    e, best, best_e = e0, 0.0, e0
+    for _ in range(iters):
+        lam, vec = np.linalg.eigh(np.einsum("i,ijk->jk", e, dB))
+        v = vec[:, int(np.argmax(np.abs(lam)))]
+        w = np.einsum("j,ijk,k->i", v, dB, v)
+        nw = float(np.linalg.norm(w))
+        if not nw > best * (1.0 + 1e-12):
+            break
+        best, best_e = nw, w / nw
+        e = best_e
+    return best, best_e
 
 
 def _phi_mid(D: Sequence[arb_mat]) -> float:
@@ -1001,6 +1024,7 @@ class _Box:
     phi_centre: float = math.nan  # φ at the centre (floating point; a guide only)
     sigma_centre: float = math.nan  # σ_min(J) at the centre, when it maps into the workspace
     maps_inside: bool = False  # a parent's fk enclosure lies in W (so does this box's image)
+    phi_dir: np.ndarray | None = None  # unit e maximising φ at the (parent's) centre, a guide
     centre_inside: bool = False  # the centre maps into the workspace
     dB_centre: np.ndarray | None = None  # ∂B/∂x at the centre (floating point), for phi_centre
 
@@ -1203,7 +1227,11 @@ def proven_bounds(
     def attain_phi(b: _Box) -> float:
         """φ at the box centre (computed once), recorded as attained when the centre is in W."""
         if math.isnan(b.phi_centre) and b.dB_centre is not None:
-            b.phi_centre = float(phi_unit(b.dB_centre)[0][0])
+            if b.phi_dir is None:
+                ph, e = phi_unit(b.dB_centre)
+                b.phi_centre, b.phi_dir = float(ph[0]), e[0]
+            else:  # ascent from the parent's maximising direction: ~15x cheaper
+                b.phi_centre, b.phi_dir = _phi_ascent(b.dB_centre, b.phi_dir)
             if b.centre_inside:
                 att.phi = max(att.phi, b.phi_centre)
         return b.phi_centre
@@ -1336,7 +1364,7 @@ def proven_bounds(
             )
         a1, b1, a2, b2 = split(b)
         for clo, chi in ((a1, b1), (a2, b2)):
-            c = _Box(clo, chi, maps_inside=b.enc is not None and b.enc.maps_inside)
+            c = _Box(clo, chi, maps_inside=b.enc is not None and b.enc.maps_inside, phi_dir=b.phi_dir)
             if evaluate(c):
                 serial += 1
                 heapq.heappush(heap, (-_excess(c, att, tol), serial, c))
