@@ -567,9 +567,9 @@ def _phi_ascent(dB: np.ndarray, e0: np.ndarray, iters: int = 10) -> tuple[float,
     """
     e, best, best_e = e0, 0.0, e0
     for _ in range(iters):
-        lam, vec = np.linalg.eigh(np.einsum("i,ijk->jk", e, dB))
+        lam, vec = np.linalg.eigh(np.tensordot(e, dB, 1))
         v = vec[:, int(np.argmax(np.abs(lam)))]
-        w = np.einsum("j,ijk,k->i", v, dB, v)
+        w = (dB @ v) @ v
         nw = float(np.linalg.norm(w))
         if not nw > best * (1.0 + 1e-12):
             break
