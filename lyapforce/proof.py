@@ -485,7 +485,10 @@ def _pencil_bounds(
     and ``B_Q``, so their mean-value enclosures over the joint box (slopes
     ``∂B_Q/∂q_n − μ(∂J/∂q_nᵀ J + Jᵀ ∂J/∂q_n)``) avoid the interval inverse of J, whose
     overestimation dominates otherwise. ``targets`` (the values the search needs) are tried
-    first, then one step towards the centre's eigenvalues; the sharpest proved ``μ`` is kept.
+    first, then a few bisection steps towards the centre's eigenvalues; the sharpest proved
+    ``μ`` is kept (on a box that must be split anyway these steps do not change the search's
+    outcome, but they keep the bounds reported when a budget runs out tight: measured on the
+    default UR5 box, λ_m's gap after 10 000 boxes was 143 % with them and 440 % without).
     """
     Jc, Mc, J, M, dJ, dM, dq = gen
     S, _ = _sym_parts(centre_B)
@@ -505,19 +508,19 @@ def _pencil_bounds(
         return lo > 0.0 or _eig_bounds(Ab)[0] > 0.0  # the direct bound only when needed
 
     def sharpen(bound: float, est: float, target: float, sign: float) -> float:
-        # Prove μ = target if it lies between the direct bound and the estimate: if that fails
-        # the box is split anyway, so no more tests are spent on it; if it passes, one more
-        # test halfway towards the estimate tightens the reported bound. Otherwise one test
-        # halfway between bound and estimate. (Each test is a mean-value eigenvalue bound.)
+        # prove μ = target if it lies between the direct bound and the estimate, then
+        # bisect (a few steps) towards the estimate if it passed, towards the bound if not
         if not (sign * (est - bound) > 0) or sign * (bound - target) >= 0:
             return bound  # nothing to gain, or already good enough
-        if sign * (target - bound) > 0 and sign * (est - target) > 0:
-            if not positive(target, sign):
-                return bound
-            mu = 0.5 * (target + est)
-            return mu if positive(mu, sign) else target
-        mu = 0.5 * (bound + est)
-        return mu if positive(mu, sign) else bound
+        good, bad = bound, est
+        mu = target if sign * (target - bound) > 0 and sign * (est - target) > 0 else 0.5 * (bound + est)
+        for _ in range(3):
+            if positive(mu, sign):
+                good = mu
+            else:
+                bad = mu
+            mu = 0.5 * (good + bad)
+        return good
 
     lo_best = sharpen(lam_lo, float(w[0]), targets[0], 1.0)
     hi_best = sharpen(lam_hi, float(w[-1]), targets[1], -1.0)
