@@ -10,13 +10,14 @@ operation. Samples only guide the search (where to split, when to stop) and give
 The proof, for a Pinocchio arm on one IK branch over the workspace box ``W``:
 
 1. **The branch's image, enclosed.** A joint box ``Q0`` is built around the branch's IK
-   solutions on a grid of ``W`` (:meth:`lyapforce.robots.Robot.ik`, a guide only) and
-   *proved* to contain the whole image ``q_b(W)``: it contains the branch solution at the
-   centre of ``W``, and the forward kinematics of each of its six faces misses ``W``
-   (checked in ball arithmetic on face pieces, bisected until each one is excluded). The
-   branch solution ``q_b`` is continuous on the connected ``W``, so it cannot cross a face
-   and ``q_b(W) ⊂ Q0``. ``Q0`` is clipped to the joint limits, so the check also proves
-   that the branch stays within them over the box.
+   solutions on a grid of ``W`` (:meth:`lyapforce.robots.Robot.ik`, a guide only: grid
+   points where it finds no solution are left out) and *proved* to contain the whole image
+   ``q_b(W)``: it contains the branch solution ``q*`` at the centre of ``W``, and the
+   forward kinematics of each of its six faces misses ``W`` (checked in ball arithmetic on
+   face pieces, bisected until each one is excluded). The branch solution ``q_b`` is
+   continuous on the connected ``W``, so it cannot cross a face and ``q_b(W) ⊂ Q0``.
+   ``Q0`` is clipped to the joint limits, so the check also proves that the branch stays
+   within them over the box.
 2. **Plant quantities over joint boxes.** The search bisects ``Q0``. Each joint box is
    first shrunk to the configurations in it that can map into ``W`` (a preconditioned
    Gauss-Seidel step on the mean-value form of the forward kinematics); a box left empty,
@@ -52,11 +53,31 @@ boxes of ``W``. Boxes are bisected, worst first, until on each box the proven bo
 within ``tol`` (relative) of the best value actually attained (the sampled estimate, or a
 box centre inside ``W`` when that is more extreme), or a budget runs out.
 
-What is proved, exactly: every IK solution inside ``Q0`` of every point of the box
-satisfies the bounds, and the branch's solution, continued from the robot's own IK at the
-box centre, stays inside ``Q0`` wherever the branch reaches. That every point of the box is
-reachable on the branch is checked on a grid (and by the sampled estimate), not proved.
-The one modelling assumption is the meaning of a branch: a continuous IK solution over the
+**Reachability, proved.** That every point of ``W`` has an IK solution in ``Q0`` follows
+from three hypotheses, each checked by the code (a failing one refuses the box with a
+message naming it; there is no fallback):
+
+(i) the faces of ``Q0`` map outside ``W`` (step 1; :class:`ProofCoverageError` otherwise);
+(ii) σ_min(J) has a proved positive lower bound on every joint box the search keeps, and
+     the boxes it drops (or cuts off by contraction) hold no configuration mapping into
+     ``W`` (step 2 and 3; :class:`ProofSingularError` otherwise);
+(iii) ``fk(q*)`` lies in the interior of ``W``, proved in ball arithmetic at the seed
+      ``q*`` (the robot's IK at the centre; :class:`ProofCoverageError` otherwise).
+
+Then ``f = fk`` restricted to ``U = int Q0 ∩ fk⁻¹(int W)`` is a local homeomorphism onto
+an open subset of ``int W`` (inverse function theorem, by (ii)), and proper: for a compact
+``K ⊂ int W``, ``fk⁻¹(K) ∩ Q0`` is closed in the compact ``Q0`` and misses its boundary
+by (i), so it is a compact subset of ``U``. A proper map into a locally compact Hausdorff
+space is closed, so ``f(U)`` is open and closed in the connected ``int W``, and non-empty
+by (iii): ``f(U) = int W`` (``f`` is a covering map, and the branch is its lift through
+``q*``). A point on the boundary of ``W`` is a limit of interior points whose solutions in
+the compact ``Q0`` have a convergent subsequence, whose limit solves it by continuity. So
+every point of the box is reachable with a solution in ``Q0`` — proved, not sampled.
+
+What is proved, exactly: every point of the box has an IK solution inside ``Q0``; every
+IK solution inside ``Q0`` of every point of the box satisfies the bounds; and the branch's
+solution, continued from the robot's own IK at the box centre, stays inside ``Q0``. The
+one modelling assumption is the meaning of a branch: a continuous IK solution over the
 box. A box reaching a point where σ_min(J) is below
 ``tolerances.SIGMA_MIN_J_THRESHOLD`` while the proven lower bound there is not positive is
 refused as touching (or nearing) a singularity, as the sampled search refuses it.
@@ -350,7 +371,8 @@ def _gershgorin(T: arb_mat, k: int, lower: bool) -> float:
 
 
 def _eig_bounds_mv(
-    box: arb_mat, centre: arb_mat, slopes: Sequence[arb_mat], steps: Sequence[arb]
+    box: arb_mat, centre: arb_mat, slopes: Sequence[arb_mat], steps: Sequence[arb],
+    direct: bool = True,
 ) -> tuple[float, float]:
     """``(lo, hi)`` bracketing the eigenvalues of every symmetric ``A`` in ``box`` that also lies in
     the mean-value set ``centre + Σ_n slopes_n steps_n``; tight to first order.
@@ -360,9 +382,10 @@ def _eig_bounds_mv(
     eigenvalues themselves. Gershgorin discs (scaled, second order in the off-diagonal part)
     bound the eigenvalues of ``T``; Ostrowski's theorem (``λ_k(VᵀAV) = θ_k λ_k(A)`` with
     ``θ_k`` between the extreme eigenvalues of ``VᵀV``) carries them back to ``A``.
-    Falls back to :func:`_eig_bounds` when that is tighter.
+    Falls back to :func:`_eig_bounds` when that is tighter (``direct=False``: that bound is
+    not computed, and ``(-inf, inf)`` stands for it).
     """
-    lo0, hi0 = _eig_bounds(box)
+    lo0, hi0 = _eig_bounds(box) if direct else (-math.inf, math.inf)
     S, _ = _sym_parts(centre)
     if not np.all(np.isfinite(S)):
         return lo0, hi0
@@ -463,7 +486,9 @@ def _pencil_bounds(
     ``∂B_Q/∂q_n − μ(∂J/∂q_nᵀ J + Jᵀ ∂J/∂q_n)``) avoid the interval inverse of J, whose
     overestimation dominates otherwise. ``targets`` (the values the search needs) are tried
     first, then a few bisection steps towards the centre's eigenvalues; the sharpest proved
-    ``μ`` is kept.
+    ``μ`` is kept (on a box that must be split anyway these steps do not change the search's
+    outcome, but they keep the bounds reported when a budget runs out tight: measured on the
+    default UR5 box, λ_m's gap after 10 000 boxes was 143 % with them and 440 % without).
     """
     Jc, Mc, J, M, dJ, dM, dq = gen
     S, _ = _sym_parts(centre_B)
@@ -479,8 +504,8 @@ def _pencil_bounds(
         Ac = (Mc - JtJ_c * m) * sign
         An = [(dM[n] - dJtJ[n] * m) * sign for n in range(3)]
         Ab = (M - JtJ * m) * sign
-        lo, _ = _eig_bounds_mv(Ab, Ac, An, dq)
-        return lo > 0.0
+        lo, _ = _eig_bounds_mv(Ab, Ac, An, dq, direct=False)
+        return lo > 0.0 or _eig_bounds(Ab)[0] > 0.0  # the direct bound only when needed
 
     def sharpen(bound: float, est: float, target: float, sign: float) -> float:
         # prove μ = target if it lies between the direct bound and the estimate, then
@@ -533,6 +558,27 @@ def _phi_frobenius(D: Sequence[arb_mat]) -> float:
             G[j, i] = s
     _, hi = _eig_bounds(G)
     return up(arb(max(hi, 0.0)).sqrt())
+
+
+def _phi_ascent(dB: np.ndarray, e0: np.ndarray, iters: int = 10) -> tuple[float, np.ndarray]:
+    """φ of one float tensor ``dB`` (3, 3, 3) by the alternating ascent of
+    :func:`lyapforce.bounds.phi_unit` from the unit direction ``e0`` (a guide, not a bound).
+
+    Each value is attained: ``φ ≥ ‖Σ e'_i D_i‖ ≥ |vᵀ(Σ e'_i D_i)v| = ‖w‖`` for
+    ``w_i = vᵀD_i v`` and ``e' = w/‖w‖``, so the result is a lower estimate of φ, as an
+    attained value must be.
+    """
+    e, best, best_e = e0, 0.0, e0
+    for _ in range(iters):
+        lam, vec = np.linalg.eigh(np.tensordot(e, dB, 1))
+        v = vec[:, int(np.argmax(np.abs(lam)))]
+        w = (dB @ v) @ v
+        nw = float(np.linalg.norm(w))
+        if not nw > best * (1.0 + 1e-12):
+            break
+        best, best_e = nw, w / nw
+        e = best_e
+    return best, best_e
 
 
 def _phi_mid(D: Sequence[arb_mat]) -> float:
@@ -602,6 +648,7 @@ class _Enclosure:
     B_mv: tuple | None = None  # (centre, slopes, steps): B ∈ centre + Σ slopes_n steps_n
     J_mv: tuple | None = None
     pencil: tuple | None = None  # (J_c, B_Q,c, J, B_Q, ∂J/∂q, ∂B_Q/∂q, steps) for _pencil_bounds
+    maps_inside: bool = False  # fk of the whole box is proved to lie in W
 
 
 def _intersect(A: arb_mat, B: arb_mat) -> arb_mat:
@@ -653,6 +700,8 @@ class _ChainPlant:
         self.q_lo = robot.q_lower - atol
         self.q_hi = robot.q_upper + atol
         self.face_pieces = 0
+        self.seed: np.ndarray | None = None  # q* of the reachability proof, set by root_boxes
+        self.face_hit: tuple | None = None  # (joint, q, x) of the last face point found inside W
 
     # -- the initial joint box
     def _ik(self, x: np.ndarray, q_guess: np.ndarray | None) -> np.ndarray:
@@ -664,7 +713,12 @@ class _ChainPlant:
             ) from None
 
     def _image_hull(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Hull of the branch's IK solutions on a 5×5×5 grid of the box (a guide only)."""
+        """Hull of the branch's IK solutions on a 5×5×5 grid of the box (a guide only).
+
+        Only the centre's solution is required (it is the seed ``q*`` of the reachability
+        proof); a grid point where the IK finds no solution on the branch is left out of the
+        hull, since whether the box is reachable is decided by the proof, not by the grid.
+        """
         lo, hi = self.w_lo, self.w_hi
         centre = 0.5 * (lo + hi)
         q_c = self._ik(centre, None)
@@ -674,10 +728,22 @@ class _ChainPlant:
         xs, qs = [centre], [q_c]
         for p in pts[order]:
             near = int(np.argmin(np.sum((np.array(xs) - p) ** 2, axis=1)))
-            qs.append(self._ik(p, qs[near]))
+            # Newton from the nearest solution only (no restarts from the branch's seeds,
+            # which cost ~0.1 s a point where there is no solution)
+            q = self.robot._newton(p, qs[near])
+            q = None if q is None else self.robot._wrap(q)
+            if q is None or not self.robot._branch_ok(q, self.branch):
+                continue
+            qs.append(q)
             xs.append(p)
         Qs = np.array(qs)
         return q_c, Qs.min(axis=0), Qs.max(axis=0)
+
+    def seed_inside(self, q: np.ndarray) -> bool:
+        """Hypothesis (iii) of the reachability proof: ``fk(q)`` lies in the interior of W
+        (proved in ball arithmetic at the exact float ``q``)."""
+        p = self.ev.fk([arb(float(v)) for v in q])
+        return all(down(p[i]) > self.w_lo[i] and up(p[i]) < self.w_hi[i] for i in range(3))
 
     def _misses(self, Q: list[arb]) -> bool:
         """True if the forward kinematics of the joint box certainly misses the workspace."""
@@ -709,6 +775,13 @@ class _ChainPlant:
             self.face_pieces += 1
             if self._misses([hull(a[i], b[i]) for i in range(3)]):
                 continue
+            # A piece whose centre maps into W disproves the face (up to rounding): stop
+            # bisecting, a wider margin may still succeed.
+            q_mid = 0.5 * (a + b)
+            x_mid = self.robot.fk(q_mid)
+            if np.all(x_mid > self.w_lo) and np.all(x_mid < self.w_hi):
+                self.face_hit = (k, q_mid, x_mid)
+                return False
             j = max(others, key=lambda i: b[i] - a[i])
             if b[j] - a[j] < min_w or time.perf_counter() > deadline:
                 return False
@@ -720,7 +793,17 @@ class _ChainPlant:
         return True
 
     def root_boxes(self, deadline: float) -> list[tuple[np.ndarray, np.ndarray]]:
+        """``[Q0]``: a joint box whose six faces map outside W (hypothesis (i) of the
+        reachability proof), holding a seed ``q*`` with ``fk(q*)`` in the interior of W
+        (hypothesis (iii)); see the module docstring."""
         q_c, qmin, qmax = self._image_hull()
+        if not self.seed_inside(q_c):
+            raise ProofCoverageError(
+                f"{self.robot.name}: the {self.branch!r} branch's IK solution q = {_fmt(q_c)} at "
+                "the box centre could not be proved (ball arithmetic) to map inside the box, so "
+                "the box cannot be proved reachable on the branch. Check the box (is it flat, or "
+                "the IK inaccurate there?)."
+            )
         span = qmax - qmin
         for margin in (0.25, 0.6, 1.5):
             lo = np.maximum(qmin - margin * span - 0.02, self.q_lo)
@@ -733,14 +816,22 @@ class _ChainPlant:
                         break
                 if not ok:
                     break
-            if ok:
+            if ok and np.all(q_c >= lo) and np.all(q_c <= hi):
+                self.seed = q_c
                 return [(lo, hi)]
             if time.perf_counter() > deadline:
                 break
+        hit = ""
+        if self.face_hit is not None:
+            k, qh, xh = self.face_hit
+            hit = (f" (the face of joint {k + 1} at q = {_fmt(qh)} maps to x = {_fmt(xh)} m, inside "
+                   "the box)")
         raise ProofCoverageError(
-            f"{self.robot.name}: could not prove a joint box containing the {self.branch!r} branch's "
-            f"image of the workspace (around q = {_fmt(q_c)}): the branch comes close to a joint "
-            "limit or to another branch there. Shrink or move the box."
+            f"{self.robot.name}: could not prove a joint box around the {self.branch!r} branch's "
+            f"solution q = {_fmt(q_c)} whose faces all map outside the box{hit}, so neither the "
+            "branch's image nor the reachability of every point on the branch can be proved: part "
+            "of the box may be out of the arm's reach on the branch, or the branch comes close to "
+            "a joint limit or to another branch there. Shrink or move the box."
         )
 
     def centre(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -801,12 +892,14 @@ class _ChainPlant:
         kin = self.ev.evaluate(Q)
         kc = self.ev.evaluate(Qc)
         dq = [Q[k] - Qc[k] for k in range(3)]
+        inside = True
         for i in range(3):  # fk(Q) ⊂ fk(q_c) + J(Q)(Q − q_c), met with the direct enclosure
             p = kc.p[i] + kin.J[i, 0] * dq[0] + kin.J[i, 1] * dq[1] + kin.J[i, 2] * dq[2]
             if p.overlaps(kin.p[i]):
                 p = p.intersection(kin.p[i])
             if not (up(p) >= self.w_lo[i] and down(p) <= self.w_hi[i]):
                 return "outside"
+            inside = inside and down(p) >= self.w_lo[i] and up(p) <= self.w_hi[i]
 
         def mv(box: arb_mat, d: Sequence[arb_mat], centre: arb_mat) -> arb_mat:
             # mean value in q: F(Q) ⊂ F(q_c) + Σ_k ∂F/∂q_k(Q)(Q_k − q_c,k), met with F(Q) itself
@@ -823,7 +916,7 @@ class _ChainPlant:
             return None
         B = _intersect(B_box, Bc + Bj.d[0] * dq[0] + Bj.d[1] * dq[1] + Bj.d[2] * dq[2])
         return _Enclosure(
-            B=B, D=D_box, J=J, q_centre=qc, _ctx=(Q, dq, J, M, Dc, kc),
+            B=B, D=D_box, J=J, q_centre=qc, _ctx=(Q, dq, J, M, Dc, kc), maps_inside=inside,
             B_mv=(Bc, Bj.d, dq), J_mv=(kc.J, kin.dJ, dq),
             pencil=(kc.J, kc.M, J, M, kin.dJ, kin.dM, dq),
         )
@@ -933,6 +1026,10 @@ class _Box:
     sigma: float = -math.inf
     phi_centre: float = math.nan  # φ at the centre (floating point; a guide only)
     sigma_centre: float = math.nan  # σ_min(J) at the centre, when it maps into the workspace
+    maps_inside: bool = False  # a parent's fk enclosure lies in W (so does this box's image)
+    phi_dir: np.ndarray | None = None  # unit e maximising φ at the (parent's) centre, a guide
+    centre_inside: bool = False  # the centre maps into the workspace
+    dB_centre: np.ndarray | None = None  # ∂B/∂x at the centre (floating point), for phi_centre
 
 
 class _Attained:
@@ -986,6 +1083,7 @@ def proven_bounds(
     time_limit: float = DEFAULT_TIME_LIMIT,
     sampled: BoundsResult | None = None,
     run_sampled: bool = True,
+    workers: int | None = None,
 ) -> ProvenBounds:
     """Prove λ_m, λ_M (37), Φ (28) and a lower bound of σ_min(J) over ``workspace``.
 
@@ -1017,6 +1115,11 @@ def proven_bounds(
         :func:`lyapforce.bounds.compute_bounds` when omitted and ``run_sampled``).
     run_sampled : bool
         Run the sampled estimate when none is given (it only guides the search).
+    workers : int, optional
+        For ``branch="worst"``: processes proving the branches side by side (forked from this
+        one; default: one per branch, at most one per CPU; 1: one after the other here). Side
+        by side, each branch gets ``workers / branches`` of the time budget and
+        ``1 / branches`` of the box budget, and all end by the one deadline.
 
     Returns
     -------
@@ -1067,7 +1170,7 @@ def proven_bounds(
     if br == WORST and isinstance(robot, PinocchioRobot):
         return _worst_over_branches(
             robot, ws, em=em, x_inf=x_inf, tol=tol, max_boxes=max_boxes, t0=t0,
-            time_limit=float(time_limit), run_sampled=run_sampled,
+            time_limit=float(time_limit), run_sampled=run_sampled, workers=workers,
         )
     if isinstance(robot, PointRobot):
         plant: _ChainPlant | _PointPlant = _PointPlant(robot, lo, hi)
@@ -1105,28 +1208,47 @@ def proven_bounds(
     count = 0
 
     def attain(b: _Box) -> None:
-        """Record the plant's values at the box centre (as attained when it lies in the workspace)."""
+        """Record the plant's values at the box centre (as attained when it lies in the workspace).
+
+        φ at the centre (a 1 ms floating-point search) is left to :func:`attain_phi`, which is
+        called only when the box's φ bound exceeds the attained φ: otherwise the centre's φ
+        (at most the bound) could not raise it.
+        """
         q, _x, inside = plant.centre(b.lo, b.hi)
         try:
             J, _Ji, Bf, dB, _ = robot._point_data(q)
         except np.linalg.LinAlgError:
             return
-        ph = float(phi_unit(dB)[0][0])
-        b.phi_centre = ph
+        b.dB_centre = dB
         if inside:
             w = np.linalg.eigvalsh(Bf)
             sg = float(np.linalg.svd(J, compute_uv=False)[-1])
             b.sigma_centre = sg
-            att.update(float(w[0]), float(w[-1]), ph, sg)
+            b.centre_inside = True
+            att.update(float(w[0]), float(w[-1]), 0.0, sg)
+
+    def attain_phi(b: _Box) -> float:
+        """φ at the box centre (computed once), recorded as attained when the centre is in W."""
+        if math.isnan(b.phi_centre) and b.dB_centre is not None:
+            if b.phi_dir is None:
+                ph, e = phi_unit(b.dB_centre)
+                b.phi_centre, b.phi_dir = float(ph[0]), e[0]
+            else:  # ascent from the parent's maximising direction: ~15x cheaper
+                b.phi_centre, b.phi_dir = _phi_ascent(b.dB_centre, b.phi_dir)
+            if b.centre_inside:
+                att.phi = max(att.phi, b.phi_centre)
+        return b.phi_centre
 
     def evaluate(b: _Box) -> bool:
         """Bound the box; False when it certainly misses the workspace."""
         nonlocal count
         count += 1
-        shrunk = plant.contract(b.lo, b.hi)
-        if shrunk is None:
-            return False
-        b.lo, b.hi = shrunk
+        if not b.maps_inside:
+            # (inside a box whose whole image lies in W, the contraction has nothing to cut)
+            shrunk = plant.contract(b.lo, b.hi)
+            if shrunk is None:
+                return False
+            b.lo, b.hi = shrunk
         enc = plant.enclose(b.lo, b.hi)
         if isinstance(enc, str):
             return False
@@ -1148,6 +1270,8 @@ def proven_bounds(
             targets = (att.lam_min * (1.0 - tol), att.lam_max * (1.0 + tol))
             b.lam_min, b.lam_max = _pencil_bounds(enc.pencil, b.lam_min, b.lam_max, enc.B_mv[0], targets)
         b.phi = _phi_frobenius(enc.D)
+        if b.phi > att.phi:
+            attain_phi(b)
         target = att.phi * (1.0 + tol) if att.phi > 0 else 0.0
         if b.phi <= target or not att.known or b.sigma <= 0.0:
             return True
@@ -1157,11 +1281,17 @@ def proven_bounds(
             (att.sigma - b.sigma) / att.sigma,
         ) > tol:
             return True
-        guide = b.phi_centre if math.isfinite(b.phi_centre) else _phi_mid(enc.D)
-        b.phi = min(b.phi, _phi_ub(enc.D, target, guide))
-        if b.phi > target and enc._ctx is not None and guide <= target:
+        guide = attain_phi(b)
+        if not math.isfinite(guide):
+            guide = _phi_mid(enc.D)
+        if enc._ctx is not None and guide <= target:
+            # The mean-value form of D is at least as tight as the direct one (it is met with
+            # it), so it is formed before the sphere covering, which then runs once.
             b.enc = enc = plant.refine_D(enc)
-            b.phi = min(b.phi, _phi_ub(enc.D, target, guide))
+            b.phi = min(b.phi, _phi_frobenius(enc.D))
+            if b.phi <= target:
+                return True
+        b.phi = min(b.phi, _phi_ub(enc.D, target, guide))
         return True
 
     def sigma_check(b: _Box) -> None:
@@ -1237,12 +1367,18 @@ def proven_bounds(
             )
         a1, b1, a2, b2 = split(b)
         for clo, chi in ((a1, b1), (a2, b2)):
-            c = _Box(clo, chi)
+            c = _Box(clo, chi, maps_inside=b.enc is not None and b.enc.maps_inside, phi_dir=b.phi_dir)
             if evaluate(c):
                 serial += 1
                 heapq.heappush(heap, (-_excess(c, att, tol), serial, c))
     if not done:
         raise ProofCoverageError(f"{robot.name}: no joint box maps into the workspace; check the box.")
+    # Hypothesis (ii) of the reachability proof (module docstring): J is proved nonsingular on
+    # every kept joint box; the dropped boxes and the parts cut off by the contraction hold no
+    # configuration that maps into W. (A finished box always has σ > 0; checked, not assumed.)
+    for b in done:
+        if not (b.enc is not None and b.sigma > 0.0):
+            raise refuse_singular(b)
     return _result(done, att, robot, br, ws, em, tol, count, t0, sampled, xi, ball_inside, notes, plant)
 
 
@@ -1275,6 +1411,7 @@ def _worst_over_branches(
     t0: float,
     time_limit: float,
     run_sampled: bool,
+    workers: int | None = None,
 ) -> ProvenBounds:
     """``branch="worst"``: prove each branch reachable at the box centre, keep the worst case."""
     centre = 0.5 * (np.asarray(ws.lower, dtype=float) + np.asarray(ws.upper, dtype=float))
@@ -1297,7 +1434,36 @@ def _worst_over_branches(
             f"proved (branches proved so far: {done}); raise max_boxes/time_limit or shrink the box."
         )
 
-    for b in names:
+    n_workers = _branch_workers(workers, len(names))
+    budget_out: list[tuple[str, str, ProvenBounds | None]] = []
+    if n_workers > 1:
+        kw = {"e_max": em, "x_inf": x_inf, "tol": tol, "max_boxes": max(1, max_boxes // len(names)),
+              "run_sampled": run_sampled}
+        for b, out in zip(names, _prove_branches_forked(robot, ws, names, kw, t0 + time_limit, n_workers),
+                          strict=True):
+            if isinstance(out, ProvenBounds):
+                parts.append(out)
+                continue
+            kind, message, extra, partial = out
+            if kind == "ProofBudgetError":
+                budget_out.append((b, message, partial))
+                continue
+            raise (ProofSingularError(message, **extra) if kind == "ProofSingularError"
+                   else ProofCoverageError(message))
+        if budget_out:
+            # Every branch ran to its end: when each one left valid bounds (proved, or the best
+            # proven so far), their worst case bounds the worst case — reported as partial.
+            partials = [p for _, _, p in budget_out]
+            err = not_proved("; ".join(f"branch {b}: {m}" for b, m, _ in budget_out))
+            if all(p is not None for p in partials):
+                combined = _worst_case(parts + partials, names, ws, t0)  # type: ignore[operator]
+                order = {b: k for k, b in enumerate(names)}
+                combined = dataclasses.replace(
+                    combined, branches=tuple(sorted(combined.branches, key=lambda p: order[p.branch]))
+                )
+                err = ProofBudgetError(str(err), partial=combined)
+            raise err
+    for b in names if n_workers <= 1 else ():
         left = time_limit - (time.perf_counter() - t0)
         used = sum(p.boxes for p in parts)
         if left <= 0 or used >= max_boxes:
@@ -1311,6 +1477,12 @@ def _worst_over_branches(
             )
         except ProofBudgetError as exc:
             raise not_proved(f"branch {b}: {exc}") from None
+
+    return _worst_case(parts, names, ws, t0)
+
+
+def _worst_case(parts: list[ProvenBounds], names: Sequence[str], ws: Workspace, t0: float) -> ProvenBounds:
+    """The worst case over the branch results ``parts`` (one per branch of ``names``)."""
 
     def pick(key: str, worst: str) -> ProvenBounds:
         f = min if worst == "min" else max
@@ -1358,6 +1530,71 @@ def _worst_over_branches(
             f"sigma_min_J from {ps.branch}",
         ),
     )
+
+
+def _branch_workers(workers: int | None, branches: int) -> int:
+    """Processes for proving ``branches`` branches (see :func:`proven_bounds`'s ``workers``)."""
+    import multiprocessing as mp
+    import os
+
+    if "fork" not in mp.get_all_start_methods():
+        return 1
+    if workers is None:
+        return max(1, min(branches, os.cpu_count() or 1))
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise SpecError("workers", f"must be an integer >= 1, got {workers!r}.")
+    return min(int(workers), branches)
+
+
+#: The arm of the branch proofs running in forked processes (inherited, never pickled).
+_FORKED: dict[str, Robot] = {}
+
+
+def _prove_branch(
+    branch: str, ws: Workspace, kw: dict, deadline: float, share: float
+) -> ProvenBounds | tuple:
+    """One branch's proof in a worker: the result, or ``(error class, message, extra, partial)``."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent takes Ctrl-C and ends the pool
+    left = min(deadline - time.perf_counter(), share)
+    if left <= 0:
+        return ("ProofBudgetError", "the time budget ran out before this branch started.", {}, None)
+    try:
+        return proven_bounds(_FORKED["robot"], ws, branch=branch, time_limit=left, **kw)
+    except ProofError as exc:
+        extra = ({"x": exc.x, "q": exc.q, "sigma": exc.sigma}
+                 if isinstance(exc, ProofSingularError) else {})
+        return (type(exc).__name__, str(exc), extra, exc.partial)
+
+
+def _prove_branches_forked(
+    robot: Robot, ws: Workspace, names: Sequence[str], kw: dict, deadline: float, workers: int
+) -> list[ProvenBounds | tuple]:
+    """The branch proofs on ``workers`` forked processes, in the order of ``names``."""
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    _FORKED["robot"] = robot
+    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork"))
+    # Each branch gets its share of the time (workers × budget / branches), so that every one
+    # starts and, when the budget runs out, leaves its best bounds for the worst case.
+    share = (deadline - time.perf_counter()) * workers / len(names)
+    futures = [pool.submit(_prove_branch, b, ws, kw, deadline, share) for b in names]
+    try:
+        out = [f.result() for f in futures]
+    except BaseException:
+        procs = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for proc in procs:
+            proc.terminate()
+        for proc in procs:
+            proc.join(timeout=5.0)
+        raise
+    finally:
+        _FORKED.clear()
+    pool.shutdown(wait=True)
+    return out
 
 
 def _fmt(v: np.ndarray | Sequence[float]) -> str:

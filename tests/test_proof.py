@@ -319,9 +319,67 @@ def test_worst_case_budget_out_claims_no_bounds(arms):
     # The worst case over branches needs every branch: when the budget runs out on one, no
     # partial result may stand for "worst" (one branch's bounds would understate it: a bench
     # run saw a "proven" λ_M below the sampled worst case that way).
+    # One after the other, the search stops at the first branch out of budget: no partial.
+    # Side by side, every branch runs to its end; a partial is then the worst case over all
+    # of them (each branch's best proven bounds), which must bound the sampled worst case.
     robot = arms["ur5"]
     ws = _box((0.42, 0.05, 0.2), 0.002, "worst")
     with pytest.raises(proof.ProofBudgetError) as err:
-        proof.proven_bounds(robot, ws, tol=1e-6, max_boxes=4, time_limit=60)
+        proof.proven_bounds(robot, ws, tol=1e-6, max_boxes=4, time_limit=60, workers=1)
     assert err.value.partial is None
     assert "is not proved" in str(err.value)
+    with pytest.raises(proof.ProofBudgetError) as err:
+        proof.proven_bounds(robot, ws, tol=1e-6, max_boxes=4, time_limit=60, workers=2)
+    assert "is not proved" in str(err.value)
+    part = err.value.partial
+    if part is not None:
+        assert part.branch == proof.WORST and not part.within_tol
+        assert sorted(b.branch for b in part.branches) == sorted(_reachable(robot, (0.42, 0.05, 0.2)))
+        assert part.lambda_max == max(b.lambda_max for b in part.branches)
+        assert part.phi == max(b.phi for b in part.branches)
+        assert part.lambda_min == min(b.lambda_min for b in part.branches)
+        worst = compute_bounds(robot, ws, samples=32, show_progress=False)
+        _assert_encloses(part, worst.lambda_min, worst.lambda_max, worst.phi, worst.sigma_min_J)
+
+
+# --------------------------------------------------------------------------- reachability
+def test_box_partly_beyond_reach_is_refused_naming_the_failed_hypothesis(arms):
+    """A box whose centre is reachable but whose far side (x > 0.8505 m) is beyond the UR5's
+    reach: reachability is proved, not sampled, so the proof must refuse the box and say
+    which hypothesis failed (a face of the joint box maps into the box)."""
+    robot = arms["ur5"]
+    branch = _reachable(robot, (0.849, 0.0, 0.1))[0]
+    with pytest.raises(LyapforceError):  # the far side is out of reach indeed
+        robot.ik(np.array([0.852, 0.0, 0.1]), branch=branch)
+    ws = Workspace((0.846, -0.002, 0.098), (0.852, 0.002, 0.102), 0.001, branch)
+    with pytest.raises(proof.ProofCoverageError, match="faces all map outside the box") as info:
+        proof.proven_bounds(robot, ws, tol=0.1, time_limit=30, run_sampled=False)
+    assert "reachability of every point on the branch can be proved" in str(info.value)
+    assert "maps to x = " in str(info.value)  # the face point found inside the box
+
+
+def test_reachability_seed_is_proved_inside_the_box(arms):
+    """Hypothesis (iii): fk of the seed lies in the interior of W, in ball arithmetic."""
+    robot = arms["ur5"]
+    c = np.array([0.4, 0.0, 0.15])
+    branch = _reachable(robot, c)[0]
+    lo, hi = c - 0.01, c + 0.01
+    plant = proof._ChainPlant(robot, branch, lo, hi)
+    assert plant.seed_inside(robot.ik(c, branch=branch))
+    assert not plant.seed_inside(robot.ik(c + np.array([0.0, 0.0, 0.0101]), branch=branch))
+    q_lo, q_hi = plant.root_boxes(deadline=math.inf)[0]
+    assert plant.seed is not None and np.all(plant.seed >= q_lo) and np.all(plant.seed <= q_hi)
+
+
+def test_worst_case_branches_side_by_side_match_one_after_the_other(arms):
+    """``workers``: the branch proofs run in forked processes give the very same bounds."""
+    robot = arms["ur5"]
+    ws = _box((0.4, 0.0, 0.15), 0.0005)
+    seq = proof.proven_bounds(robot, ws, branch=proof.WORST, tol=0.1, workers=1, run_sampled=False)
+    par = proof.proven_bounds(robot, ws, branch=proof.WORST, tol=0.1, workers=2, run_sampled=False)
+    assert [b.branch for b in par.branches] == [b.branch for b in seq.branches]
+    for q in proof._QUANTITIES:
+        assert getattr(par, q) == getattr(seq, q)
+    assert par.boxes == seq.boxes
+    with pytest.raises(SpecError, match="workers"):
+        proof.proven_bounds(robot, ws, branch=proof.WORST, workers=0, run_sampled=False)
