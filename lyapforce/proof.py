@@ -256,18 +256,18 @@ class ProvenBounds:
         lines = [
             f"proven bounds for {self.robot}, branch {self.branch} ({self.boxes} boxes, "
             f"{self.seconds:.1f} s, tolerance {100 * self.tol:g} %)",
-            row("lambda_min", "kg", self.lambda_min, self.sampled_lambda_min, self.gap_lambda_min, ">="),
-            row("lambda_max", "kg", self.lambda_max, self.sampled_lambda_max, self.gap_lambda_max, "<="),
-            row("phi", "kg", self.phi, self.sampled_phi, self.gap_phi, "<="),
+            row("λ_m", "kg", self.lambda_min, self.sampled_lambda_min, self.gap_lambda_min, ">="),
+            row("λ_M", "kg", self.lambda_max, self.sampled_lambda_max, self.gap_lambda_max, "<="),
+            row("Φ", "kg", self.phi, self.sampled_phi, self.gap_phi, "<="),
             # J of a joint-space search is in m/rad; of the point model (q = x), dimensionless.
-            row("sigma_min_J", "m/rad" if self.coordinates == "joint" else "m/m", self.sigma_min_J, self.sampled_sigma_min_J, self.gap_sigma_min_J, ">="),
+            row("σ_min(J)", "m/rad" if self.coordinates == "joint" else "m/m", self.sigma_min_J, self.sampled_sigma_min_J, self.gap_sigma_min_J, ">="),
             f"  workspace    {list(w.lower)} .. {list(w.upper)} m, e_max = {self.e_max:g} m",
         ]
         if self.error_ball_inside is None:
-            lines.append("  error ball   not checked (no x_inf given)")
+            lines.append("  error ball   not checked (no equilibrium x∞ given)")
         else:
             lines.append(
-                f"  error ball   |x - x_inf| <= e_max around x_inf = {list(self.x_inf or ())} m "
+                f"  error ball   ‖x − x∞‖ ≤ e_max around x∞ = {list(self.x_inf or ())} m "
                 + ("lies inside the box" if self.error_ball_inside else "is NOT inside the box")
             )
         lines.extend(f"  note: {n}" for n in self.notes)
@@ -1162,7 +1162,7 @@ def proven_bounds(
         if not ball_inside:
             raise SpecError(
                 "x_inf",
-                f"the error ball |x - x_inf| <= e_max = {em:g} m around x_inf = {list(xi)} m leaves "
+                f"the error ball ‖x − x∞‖ ≤ e_max = {em:g} m around x∞ = {list(xi)} m leaves "
                 f"the box {list(ws.lower)} .. {list(ws.upper)} m, so bounds over the box do not cover "
                 "the motion; enlarge the box or lower e_max.",
             )

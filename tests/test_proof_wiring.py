@@ -73,6 +73,9 @@ def test_cli_proof_text_says_proven_and_checks_the_error_ball() -> None:
     assert code == 0, err
     assert out.startswith("proven bounds for ur5, branch right_down")
     assert "tolerance 20 %" in out and "error ball   not checked" in out
+    # the symbols the rest of the CLI and the report use, not identifiers
+    assert all(sym in out for sym in ("λ_m", "λ_M", "Φ", "σ_min(J)")), out
+    assert not any(name in out for name in ("lambda_max", "lambda_min", "sigma_min_J", "x_inf")), out
     assert err.startswith("proving bounds for ur5 over the box (budget 120 s")  # no blank terminal
 
 
@@ -141,7 +144,7 @@ def test_point_model_proof_reproduces_its_closed_forms_from_outside() -> None:
     assert d["lambda_min"] <= lm and d["lambda_max"] >= lM and d["phi"] >= phi
     assert d["lambda_max"] == pytest.approx(lM, rel=d["tol"]) and d["phi"] == pytest.approx(phi, rel=d["tol"])
     code, out, _ = _run("--robot", "point", "--proof", "--quiet")
-    assert "m/rad" not in out and "sigma_min_J  >= 1 m/m" in out  # J = I: dimensionless
+    assert "m/rad" not in out and "σ_min(J)     >= 1 m/m" in out  # J = I: dimensionless
 
 
 # --------------------------------------------------------------------------- problem file
