@@ -159,11 +159,17 @@ class TestInterrupts:
 
     @staticmethod
     def _interrupt_campaign(extra: list[str], wait_children: int) -> tuple[int, float, str, list[int]]:
+        return TestInterrupts._interrupt(
+            ["campaign", "--runs", "100000", "--duration", "0.01", "--quiet", *GAINS, *extra], wait_children
+        )
+
+    @staticmethod
+    def _interrupt(args: list[str], wait_children: int) -> tuple[int, float, str, list[int]]:
+        """Start ``lyapforce ARGS``, Ctrl-C its process group once it works; (rc, s to exit, stderr, left)."""
         import psutil
 
         env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
-        cmd = [sys.executable, "-m", "lyapforce", "campaign", "--runs", "100000", "--duration", "0.01",
-               "--quiet", *GAINS, *extra]
+        cmd = [sys.executable, "-m", "lyapforce", *args]
         p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
                              env=env, cwd=ROOT)
         pg = os.getpgid(p.pid)
@@ -239,6 +245,16 @@ class TestInterrupts:
         res = CliRunner().invoke(app, [])
         assert res.exit_code == 130
         assert "error: interrupted." in res.output
+
+    @pytest.mark.slow
+    def test_ctrl_c_stops_a_proof_over_branches_and_leaves_nothing(self) -> None:
+        # bounds --proof on the worst case proves the branches in forked processes (they
+        # ignore SIGINT; the parent ends them): the default UR5 box runs for its whole budget.
+        rc, took, err, left = self._interrupt(["bounds", "--robot", "ur5", "--proof", "--quiet"], wait_children=2)
+        assert rc == 130, err
+        assert err.strip().endswith("error: interrupted."), err
+        assert took < 5.0, took
+        assert left == []
 
     @pytest.mark.slow
     def test_ctrl_c_stops_an_in_process_campaign(self) -> None:
