@@ -139,7 +139,30 @@ def form_table(d: Derivation) -> list[tuple[str, str, Any, str]]:
     out.append(("omega_inf", "omega_inf, the force integral at the equilibrium (12)", o["omega_inf"], "value"))
     for name, stacked in affine_parts(d).items():
         out.append((f"affine {name}", f"affine parts of {name} in (k_P, k_D, k_F, k_I)", stacked, "matrix"))
+    out += _channel_forms(d)
     return out
+
+
+def _channel_forms(d: Derivation) -> list[tuple[str, str, Any, str]]:
+    """The isotropic channels of F0 (27) at ``B = βI`` (beyond the paper), as forms.
+
+    From the objects of :func:`lyapforce.symbolic._isotropic_channels`; the keys are those
+    documented in :class:`lyapforce._forms.NumericForms`.
+    """
+    o = d.objects
+    return [
+        ("charpoly normal", "characteristic polynomial of the normal channel of F0(beta I), (27)",
+         o["charpoly_normal"], "matrix"),
+        ("charpoly tangential", "characteristic polynomial of a tangential channel of F0(beta I), (27)",
+         o["charpoly_tangential"], "matrix"),
+        ("hurwitz normal", "Hurwitz determinants of the normal channel of F0(beta I)", o["hurwitz_normal"], "matrix"),
+        ("hurwitz tangential", "Hurwitz determinants of a tangential channel of F0(beta I)",
+         o["hurwitz_tangential"], "matrix"),
+        ("routh_margin normal", "relative Routh margin of the normal channel of F0(beta I)", o["routh_margin"], "value"),
+        ("routh_k_limit", "stiffness at which the normal channel of F0(lambda_M I) loses stability",
+         o["routh_k_limit"], "value"),
+        ("routh_k_slope", "d(Hurwitz Delta_2)/dk of the normal channel at beta = lambda_M", o["routh_k_slope"], "value"),
+    ]
 
 
 def _layout(name: str, expr: Any) -> tuple[list[sp.Symbol], list[Any], tuple, tuple[int, ...]]:

@@ -207,6 +207,13 @@ class NumericForms(Mapping[str, NumericForm]):
     * ``"affine Q38"``, ``"affine P40_xe"``, ``"affine P40_s"``, ``"affine Q38_scaled"``:
       the blocks split as ``c_0 + c_kp k_P + c_kd k_D + c_kf k_F + c_ki k_I``, the five 2×2
       parts stacked (10×2), in ρ, λ_M, Φ, β only (see :func:`lyapforce._codegen.affine_parts`).
+    * ``"charpoly normal"``, ``"charpoly tangential"``: the characteristic polynomials of the
+      normal (cubic, (4,)) and tangential (quadratic, (3,)) channels of F₀ at ``B = βI``,
+      coefficients highest power of s first (``det(sI − F₀) = normal · tangential² / β³``);
+      ``"hurwitz normal"``, ``"hurwitz tangential"``: their Hurwitz determinants ``Δ_1 … Δ_m``;
+      ``"routh_margin normal"``: ``Δ_2 / (Δ_1 a_2)``; ``"routh_k_limit"``: the root in k of the
+      normal channel's ``Δ_2`` at ``β = λ_M``, N/m, a bound iff ``"routh_k_slope"``
+      (``dΔ_2/dk`` there) is negative (see :func:`lyapforce.symbolic._isotropic_channels`).
 
     Attributes
     ----------

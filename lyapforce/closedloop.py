@@ -11,6 +11,10 @@ derivation, lambdified once and cached), evaluated at numbers:
   integral.
 * :func:`rho_window_ends`, :func:`rho_window`, :func:`window_nonempty` — the window of ρ
   implied by (41)–(43) (with the erratum ``k_P > ρ² λ_M``).
+* :func:`channel_polynomials`, :func:`hurwitz_determinants`, :func:`routh_margin`,
+  :func:`routh_stiffness_limit` — the normal and tangential channels of F₀ at ``B = βI``:
+  their characteristic polynomials, Hurwitz determinants, the Routh margin and the stiffness
+  limit solved from it (beyond the paper).
 
 and the inputs they share, validated in one place:
 
@@ -63,6 +67,10 @@ __all__ = [
     "rho_window_ends",
     "rho_window",
     "window_nonempty",
+    "channel_polynomials",
+    "hurwitz_determinants",
+    "routh_margin",
+    "routh_stiffness_limit",
 ]
 
 
@@ -710,3 +718,126 @@ def rho_window(gains: Gains, bounds: PlantBounds) -> tuple[float, float] | None:
     lo, u41, u43 = rho_window_ends(gains.kp, gains.kd, gains.kf, gains.ki, bounds.lambda_max, bounds.phi)
     hi = float(min(u41, u43))
     return (float(lo), hi) if float(lo) < hi else None
+
+
+# --------------------------------------------------------------------------- isotropic channels of F₀ (27)
+def _channel_kw(kp: Any, kd: Any, kf: Any, ki: Any, beta: Any, stiffness: Any) -> tuple[dict[str, Any], tuple[int, ...]]:
+    kw = dict(kp=kp, kd=kd, kf=kf, ki=ki, beta=beta, k=stiffness)
+    return kw, np.broadcast_shapes(*(np.shape(v) for v in kw.values()))
+
+
+def channel_polynomials(
+    kp: Any, kd: Any, kf: Any, ki: Any, beta: Any, stiffness: Any
+) -> tuple[np.ndarray, np.ndarray]:
+    """Characteristic polynomials of the channels of F₀(βI), eq. (27) (vectorised).
+
+    With ``B = βI`` the loop splits into a normal channel ``(nᵀẋ, nᵀe, s_n)`` and two
+    tangential ones ``(pᵀẋ, pᵀe)``, ``p ⟂ n``; each polynomial is ``det(s M_c − G_c)`` of
+    the channel, i.e. ``β det(sI − F₀)`` restricted to it, and ``det(sI − F₀) = normal(s) ·
+    tangential(s)² / β³`` (proven in :mod:`lyapforce.symbolic` for every unit n).
+
+    Parameters
+    ----------
+    kp, kd, kf, ki : array_like
+        Gains, N/m, N s/m, 1, 1/s (broadcast together with ``beta`` and ``stiffness``).
+    beta : array_like
+        Isotropic inertia β, kg.
+    stiffness : array_like
+        k, N/m.
+
+    Returns
+    -------
+    normal : ndarray, shape ``broadcast + (4,)``
+        Coefficients of the cubic, highest power of s first.
+    tangential : ndarray, shape ``broadcast + (3,)``
+        Coefficients of the quadratic, highest power first.
+    """
+    nf = forms()
+    kw, shape = _channel_kw(kp, kd, kf, ki, beta, stiffness)
+    normal = np.broadcast_to(nf["charpoly normal"](**kw), shape + (4,))
+    tangential = np.broadcast_to(nf["charpoly tangential"](**kw), shape + (3,))
+    return normal, tangential
+
+
+def hurwitz_determinants(
+    kp: Any, kd: Any, kf: Any, ki: Any, beta: Any, stiffness: Any
+) -> tuple[np.ndarray, np.ndarray]:
+    """Hurwitz determinants ``Δ_1 … Δ_m`` of the channels of F₀(βI), eq. (27) (vectorised).
+
+    The leading principal minors of each channel polynomial's Hurwitz matrix
+    (:func:`channel_polynomials`); with positive coefficients the channel is Hurwitz iff all are
+    positive. The tangential ones are positive for every positive gain; the normal channel's
+    condition is ``Δ_2 > 0`` (``Δ_3 = a_3 Δ_2``).
+
+    Parameters
+    ----------
+    kp, kd, kf, ki : array_like
+        Gains, N/m, N s/m, 1, 1/s (broadcast together).
+    beta : array_like
+        Isotropic inertia β, kg.
+    stiffness : array_like
+        k, N/m.
+
+    Returns
+    -------
+    normal : ndarray, shape ``broadcast + (3,)``
+    tangential : ndarray, shape ``broadcast + (2,)``
+    """
+    nf = forms()
+    kw, shape = _channel_kw(kp, kd, kf, ki, beta, stiffness)
+    normal = np.broadcast_to(nf["hurwitz normal"](**kw), shape + (3,))
+    tangential = np.broadcast_to(nf["hurwitz tangential"](**kw), shape + (2,))
+    return normal, tangential
+
+
+def routh_margin(kp: Any, kd: Any, kf: Any, ki: Any, beta: Any, stiffness: Any) -> Any:
+    """Relative Routh margin ``Δ_2 / (Δ_1 a_2)`` of the normal channel of F₀(βI) (vectorised).
+
+    The s¹ entry ``Δ_2/Δ_1`` of the Routh array of ``a_0 s³ + a_1 s² + a_2 s + a_3``
+    (:func:`channel_polynomials`) relative to its value ``a_2`` without the integral: 1 at
+    ``k_I = 0``, decreasing in β and in k; the isotropic loop is stable iff it is positive
+    (all coefficients being positive).
+
+    Parameters
+    ----------
+    kp, kd, kf, ki : array_like
+        Gains, N/m, N s/m, 1, 1/s (broadcast together).
+    beta : array_like
+        Isotropic inertia β, kg.
+    stiffness : array_like
+        k, N/m.
+
+    Returns
+    -------
+    float or ndarray
+        The margin, in ``(-inf, 1]`` (a numpy float for scalar inputs).
+    """
+    kw, _ = _channel_kw(kp, kd, kf, ki, beta, stiffness)
+    return forms()["routh_margin normal"](**kw)
+
+
+def routh_stiffness_limit(gains: Gains, lambda_max: float) -> float | None:
+    """The largest k for which the normal channel of F₀(βI), ``β <= λ_M``, is stable (27).
+
+    The Routh condition ``Δ_2 > 0`` (:func:`hurwitz_determinants`) is affine in k, positive at
+    ``k = 0`` and tightest at ``β = λ_M``; this is its root in k there, when its slope in k is
+    negative (else the loop is stable at every k > 0).
+
+    Parameters
+    ----------
+    gains : Gains
+        k_P (N/m), k_D (N s/m), k_F (1), k_I (1/s).
+    lambda_max : float
+        λ_M, kg.
+
+    Returns
+    -------
+    float or None
+        The limit, N/m (stable below it, marginal at it), or None when ``dΔ_2/dk >= 0`` at
+        ``β = λ_M``.
+    """
+    nf = forms()
+    kw = {**_gain_kw(gains), "lambda_max": float(lambda_max)}
+    if not float(nf["routh_k_slope"](**kw)) < 0.0:
+        return None
+    return float(nf["routh_k_limit"](**kw))

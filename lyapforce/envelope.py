@@ -54,7 +54,7 @@ from typing import Any
 import numpy as np
 
 from ._scan import first_loss
-from .closedloop import inertia_range, stiffness_range
+from .closedloop import inertia_range, routh_stiffness_limit, stiffness_range
 from .errors import SpecError
 from .sampled import discretize, plant_matrices, sampled_verdict, sensor_chain
 from .spec import ControllerSpec, Gains, PlantBounds, Problem, SensorSpec, to_dict
@@ -130,7 +130,8 @@ def k_max_continuous(gains: Gains, bounds: PlantBounds) -> float | None:
 
     The Routh condition of the normal channel (:func:`lyapforce.linear.hurwitz_margin` is
     its relative margin) is affine in k: ``k_D k_P + k (k'_F k_D - β k_I) > 0`` (module
-    docstring). The limit is its root at the β where it is tightest, ``β = λ_M``.
+    docstring). The limit is its root at the β where it is tightest, ``β = λ_M``, solved in
+    the derivation (:func:`lyapforce.closedloop.routh_stiffness_limit`).
 
     Parameters
     ----------
@@ -146,12 +147,7 @@ def k_max_continuous(gains: Gains, bounds: PlantBounds) -> float | None:
         None when the loop is stable at every k > 0 (``k'_F k_D >= λ_M k_I``).
     """
     _, lam_max, _ = inertia_range(bounds)
-    kfp = 1.0 + gains.kf
-    # Routh: k (β k_I - k'_F k_D) < k_D k_P, tightest at β = λ_M.
-    excess = lam_max * gains.ki - kfp * gains.kd
-    if excess <= 0:
-        return None
-    return gains.kd * gains.kp / excess
+    return routh_stiffness_limit(gains, lam_max)
 
 
 @dataclass(frozen=True)

@@ -32,8 +32,9 @@ For a general (anisotropic, not aligned with n) inertia there is no such factori
 :func:`state_space`) over an isotropic grid, the aligned anisotropic vertices and random unaligned
 inertias within ``[λ_m, λ_M]``, and over ``k`` in ``[k_min, k_max]``.
 
-F₀, the stiffness range, the inertia range (with its one rule for a missing λ_m) and the
-inertia samples come from :mod:`lyapforce.closedloop`, i.e. from the sympy derivation.
+F₀, the isotropic channels' polynomials and Routh margin, the stiffness range, the inertia
+range (with its one rule for a missing λ_m) and the inertia samples come from
+:mod:`lyapforce.closedloop`, i.e. from the sympy derivation.
 
 The linearised verdict concerns the equilibrium only (local, exponential stability); it
 needs neither Φ nor ``e_max``. The paper's Lyapunov argument is what covers the
@@ -50,11 +51,13 @@ import numpy as np
 
 from .closedloop import (
     StiffnessLike,
+    channel_polynomials,
     closed_loop_matrices,
     closed_loop_matrix,
     inertia_matrix,
     inertia_range,
     inertia_samples,
+    routh_margin,
     stiffness_range,
     unit_normal,
     window_nonempty,
@@ -127,10 +130,14 @@ def state_space(
 
 
 # --------------------------------------------------------------------------- isotropic: exact
+# The channel polynomials and the Routh margin are the derivation's (lyapforce.closedloop, from
+# lyapforce.symbolic); this module adds the verdicts built on them.
 def characteristic_polynomials(
     gains: Gains, beta: float, stiffness: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """Characteristic polynomials of the isotropic loop ``B = βI``.
+
+    The channels of F₀ (27) from :func:`lyapforce.closedloop.channel_polynomials`.
 
     Parameters
     ----------
@@ -147,15 +154,8 @@ def characteristic_polynomials(
         Coefficients, highest power first: ``[β, k_D, k_P + k'_F k, k_I k]`` and
         ``[β, k_D, k_P]``. ``det(sI - F_0) = normal(s) · tangential(s)² / β³``.
     """
-    b = float(beta)
-    normal = np.array(_normal_channel(gains.kp, gains.kd, gains.kf, gains.ki, b, float(stiffness)))
-    tangential = np.array([b, gains.kd, gains.kp])
-    return normal, tangential
-
-
-def _normal_channel(kp: Any, kd: Any, kf: Any, ki: Any, beta: Any, k: Any) -> tuple[Any, ...]:
-    """Coefficients ``(β, k_D, k_P + k'_F k, k_I k)`` of the normal channel (vectorised)."""
-    return beta, kd, kp + (1.0 + kf) * k, ki * k
+    normal, tangential = channel_polynomials(gains.kp, gains.kd, gains.kf, gains.ki, float(beta), float(stiffness))
+    return np.array(normal), np.array(tangential)
 
 
 def hurwitz_margin(kp: Any, kd: Any, kf: Any, ki: Any, beta: Any, stiffness: Any) -> np.ndarray:
@@ -163,6 +163,7 @@ def hurwitz_margin(kp: Any, kd: Any, kf: Any, ki: Any, beta: Any, stiffness: Any
 
     .. math:: m = \\frac{k_D (k_P + k'_F k) - \\beta k_I k}{k_D (k_P + k'_F k)}
 
+    i.e. ``Δ_2 / (Δ_1 a_2)`` of the normal cubic (:func:`lyapforce.closedloop.routh_margin`).
     The isotropic loop is stable iff ``m > 0`` (all coefficients being positive).
 
     Parameters
@@ -179,11 +180,7 @@ def hurwitz_margin(kp: Any, kd: Any, kf: Any, ki: Any, beta: Any, stiffness: Any
     ndarray
         The margin, in ``(-inf, 1]``.
     """
-    kp, kd, kf, ki, beta, k = np.broadcast_arrays(
-        *(np.asarray(v, dtype=float) for v in (kp, kd, kf, ki, beta, stiffness))
-    )
-    a0, a1, a2, a3 = _normal_channel(kp, kd, kf, ki, beta, k)
-    return (a1 * a2 - a0 * a3) / (a1 * a2)
+    return routh_margin(kp, kd, kf, ki, beta, stiffness)
 
 
 def routh_hurwitz_stable(gains: Gains, beta: float, stiffness: float) -> bool:

@@ -711,6 +711,8 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
     # the linearisation at the equilibrium: xdot = 0, so C(x, xdot) = 0 (C is linear in xdot)
     F0 = F.xreplace(dict.fromkeys(Cm, 0))
     obj.update(M=M, G=G, F=F, F0=F0, Minv=Minv, Ks=Ks)
+    # beyond the paper: the isotropic channels of F0, their Hurwitz determinants and Routh limit in k
+    obj.update(_isotropic_channels(S, prove, obj))
 
     ns = SimpleNamespace(**vars(S))
     ns.C, ns.Bdot, ns.S_e, ns.K, ns.Kminus = Cm, Bdot, S_e, K, Km
@@ -1033,6 +1035,132 @@ def _a_ee_of(obj: dict[str, Any], ns: SimpleNamespace) -> sp.Expr:
 def _k_times(expr: sp.Expr) -> sp.Expr:
     """``k * expr`` factored (used to print the coefficients of (39))."""
     return sp.factor(_k * expr)
+
+
+# --------------------------------------------------------------------------- isotropic channels of F0
+# Beyond the paper: the linearised loop F0 of (27) with an isotropic inertia B = beta I splits into
+# a normal channel (n^T xdot, n^T e, s_n) and two tangential ones (p^T xdot, p^T e), p ⟂ n. Their
+# characteristic polynomials, Hurwitz determinants and the stiffness limit of the Routh condition
+# are derived here from the derivation's own F0, M and G (lyapforce.linear and lyapforce.envelope
+# use them through lyapforce.closedloop).
+
+#: The Laplace variable of the channels' characteristic polynomials.
+_s = sp.Symbol("s")
+
+
+def _hurwitz_determinants(coeffs: list[sp.Expr]) -> list[sp.Expr]:
+    """The leading principal minors ``Δ_1 … Δ_m`` of the Hurwitz matrix of ``a_0 s^m + … + a_m``.
+
+    The Hurwitz matrix has entries ``H_ij = a_(2j - i)`` (1-based; ``a_l = 0`` outside
+    ``0 … m``); with ``a_0 > 0`` the polynomial is Hurwitz iff every ``Δ_r > 0``.
+    """
+    m = len(coeffs) - 1
+
+    def a(i: int) -> sp.Expr:
+        return coeffs[i] if 0 <= i <= m else sp.Integer(0)
+
+    H = sp.Matrix(m, m, lambda i, j: a(2 * j - i + 1))
+    return [H[:r, :r].det() for r in range(1, m + 1)]
+
+
+def _positive_or_first(exprs: list[sp.Expr]) -> sp.Expr:
+    """``0`` when every expression is known positive, else the first one that is not (a residual)."""
+    return next((e for e in exprs if not sp.sympify(e).is_positive), sp.Integer(0))
+
+
+def _isotropic_channels(S: SimpleNamespace, prove: _Prover, obj: dict[str, Any]) -> dict[str, Any]:
+    """The channels of F0 (27) at ``B = beta I``: polynomials, Hurwitz determinants, stiffness limit.
+
+    With ``E_n = diag(n, n, 1)`` (7x3) the normal channel has the descriptor pair
+    ``M_n = E_n^T M E_n``, ``G_n = E_n^T G_0 E_n`` (``M ż = G z`` of (26) at ``C = 0``); the
+    tangential channel's ``M_t``, ``G_t`` are the isotropic parts ``a`` of ``a I + c n n^T`` of
+    the (ẋ, e) blocks of ``M`` and ``G_0``. Proven for every unit n: ``M F0 = G_0``; each
+    channel is invariant under F0 (``F0 E_n = E_n M_n^-1 G_n``, ``F0 diag(Π, Π, 0) =
+    diag(M_t^-1 G_t ⊗ Π, 0)`` with ``Π = I - n n^T``); each polynomial ``det(s M_c - G_c)`` is
+    ``beta det(sI - F0|_c)``; and ``det(s M - G_0) = beta^3 det(sI - F0) = p_n p_t^2``.
+
+    The Routh condition of the normal cubic is its second Hurwitz determinant ``Δ_2 > 0``
+    (``Δ_1 > 0`` and ``Δ_3 = a_3 Δ_2``; the coefficients are positive), affine in k, positive
+    at ``k = 0`` and decreasing in beta: its root in k at ``beta = lambda_M`` is the stiffness
+    limit, finite iff the slope ``dΔ_2/dk`` there is negative. The tangential quadratic is
+    Hurwitz for every positive gain.
+
+    Returns
+    -------
+    dict
+        Objects of the derivation: ``"F0_iso"`` (F0 at ``B = beta I``), ``"channel_normal"``,
+        ``"channel_tangential"`` (``(M_c, G_c)``), ``"charpoly_normal"``,
+        ``"charpoly_tangential"`` (coefficients, highest power of s first, as column
+        matrices), ``"hurwitz_normal"``, ``"hurwitz_tangential"`` (``Δ_1 … Δ_m``),
+        ``"routh_normal"`` (``Δ_2``, the Routh condition ``Δ_2 > 0``), ``"routh_margin"``
+        (``Δ_2 / (Δ_1 a_2)``: the s^1 entry ``Δ_2/Δ_1`` of the Routh array relative to its value
+        ``a_2`` without the integral), ``"routh_k_limit"`` (the root in k of ``Δ_2`` at
+        ``beta = lambda_M``, N/m) and ``"routh_k_slope"`` (``dΔ_2/dk`` at ``beta = lambda_M``).
+    """
+    n, beta, k, I3 = S.n, S.beta, S.k, S.I3
+    eqs = ("27",)
+    iso_B = {S.B[i, j]: (beta if i == j else 0) for i in range(3) for j in range(3)}
+    iso_Binv = {S.Binv[i, j]: (1 / beta if i == j else 0) for i in range(3) for j in range(3)}
+    F0 = obj["F0"].xreplace(iso_Binv)
+    M = obj["M"].xreplace(iso_B)
+    G0 = obj["G"].xreplace(dict.fromkeys(S.Cm, 0))
+    prove("iso_F0", eqs, "with B = beta I, M F0 = G (C = 0): F0 is the descriptor pair (M, G) of (26)",
+          (M * F0 - G0).applyfunc(sp.cancel))
+
+    # normal channel: (n^T xdot, n^T e, s_n)
+    E = sp.zeros(7, 3)
+    E[0:3, 0], E[3:6, 1], E[6, 2] = n, n, 1
+    M_n, G_n = reduce_unit_normal(E.T * M * E, n), reduce_unit_normal(E.T * G0 * E, n)
+    A_n = M_n.inv() * G_n
+    prove("iso_normal_channel", eqs, "with B = beta I the normal channel is invariant: F0 E_n = E_n M_n^-1 G_n, "
+          "E_n = diag(n, n, 1)", F0 * E - E * A_n)
+
+    # tangential channels: (p^T xdot, p^T e) for p ⟂ n
+    Pi = I3 - n * n.T
+    M_t = sp.Matrix(2, 2, lambda i, j: _iso_plus_nn(M[3 * i:3 * i + 3, 3 * j:3 * j + 3], n)[0])
+    G_t = sp.Matrix(2, 2, lambda i, j: _iso_plus_nn(G0[3 * i:3 * i + 3, 3 * j:3 * j + 3], n)[0])
+    A_t = M_t.inv() * G_t
+    prove("iso_tangential_channel", eqs, "with B = beta I the tangential channels are invariant: "
+          "F0 diag(Pi, Pi, 0) = diag(M_t^-1 G_t (x) Pi, 0), Pi = I - n n^T",
+          F0 * sp.diag(Pi, Pi, 0) - sp.diag(sp.kronecker_product(A_t, Pi), 0))
+
+    p_n = sp.expand((_s * M_n - G_n).det())
+    p_t = sp.expand((_s * M_t - G_t).det())
+    prove("iso_channel_polynomials", eqs, "each channel polynomial det(s M_c - G_c) is beta det(sI - F0 restricted "
+          "to the channel)", sp.Matrix([p_n - M_n.det() * (_s * sp.eye(3) - A_n).det(),
+                                        p_t - M_t.det() * (_s * sp.eye(2) - A_t).det()]).applyfunc(sp.cancel))
+    prove("iso_factorises", eqs, "det(s M - G) = beta^3 det(sI - F0) = p_n(s) p_t(s)^2 for every unit n",
+          (_s * M - G0).det(method="laplace") - p_n * p_t**2)  # Laplace: the fastest here (M, G are sparse)
+    c_n, c_t = sp.Poly(p_n, _s).all_coeffs(), sp.Poly(p_t, _s).all_coeffs()
+    if (len(c_n), len(c_t)) != (4, 3):
+        raise DerivationError(f"the channel polynomials {p_n}, {p_t} are not a cubic and a quadratic in s")
+    prove("iso_coefficients_positive", eqs, "every coefficient of both channel polynomials is positive",
+          _positive_or_first(c_n + c_t))
+
+    h_n, h_t = _hurwitz_determinants(c_n), _hurwitz_determinants(c_t)
+    prove("iso_tangential_hurwitz", eqs, "the tangential quadratic is Hurwitz for every positive gain: "
+          "its Hurwitz determinants are positive", _positive_or_first(h_t))
+    routh = sp.expand(h_n[1])
+    prove("iso_routh", eqs, "the normal cubic (positive coefficients) is Hurwitz iff Delta_2 > 0: "
+          "Delta_1 > 0 and Delta_3 = a_3 Delta_2", sp.Matrix([_positive_or_first(h_n[:1]), h_n[2] - c_n[3] * h_n[1]]))
+    margin = h_n[1] / (h_n[0] * c_n[2])  # the s^1 entry Δ2/Δ1 of the Routh array over a_2
+    prove("iso_margin", eqs, "the relative Routh margin is 1 without the integral (k_I = 0) and decreases "
+          "in beta and in k", sp.Matrix([margin.subs(S.ki, 0) - 1,
+                                         _positive_or_first([-sp.factor(sp.diff(margin, beta)),
+                                                             -sp.factor(sp.diff(margin, k))])]))
+    at_M = {beta: S.lam_M}
+    k_limit = _solve_linear(routh.subs(at_M), k, n)  # raises unless Δ2 is affine in k
+    slope = sp.expand(sp.diff(routh, k).subs(at_M))
+    prove("iso_k_limit", eqs, "Delta_2 is affine in k, positive at k = 0 and decreasing in beta: at beta = "
+          "lambda_M it vanishes at k_limit, which bounds the stable k iff dDelta_2/dk < 0",
+          sp.Matrix([sp.cancel(routh.subs(at_M).subs(k, k_limit)),
+                     _positive_or_first([routh.subs(k, 0), -sp.diff(routh, beta)])]))
+    return {
+        "F0_iso": F0, "channel_normal": (M_n, G_n), "channel_tangential": (M_t, G_t),
+        "charpoly_normal": sp.Matrix(c_n), "charpoly_tangential": sp.Matrix(c_t),
+        "hurwitz_normal": sp.Matrix(h_n), "hurwitz_tangential": sp.Matrix(h_t),
+        "routh_normal": routh, "routh_margin": margin, "routh_k_limit": k_limit, "routh_k_slope": slope,
+    }
 
 
 # --------------------------------------------------------------------------- public entry points
