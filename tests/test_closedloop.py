@@ -259,3 +259,132 @@ def test_the_one_sampler_stays_in_the_box(rng):
         assert np.allclose(M, np.diag(np.diag(M)), atol=1e-12 * hi)
         assert set(np.round(np.diag(M), 12)) <= {lo, hi}
     assert len(closedloop.inertia_samples(2.0, 2.0, n_isotropic=3)) == 3  # λ_m = λ_M: isotropic only
+
+
+# --------------------------------------------------------------------------- isotropic channels of F₀
+#: Coefficients of a characteristic polynomial from numpy's eigenvalues (``numpy.poly``) carry
+#: the eigenvalue solver's backward error: relative to each coefficient, well within this.
+CHARPOLY_EIG_RTOL = 1e-9
+#: How far on each side of the closed-form stiffness limit the eigenvalues are checked.
+LIMIT_SIDE = 1e-6
+
+
+def _channel_point(rng: np.random.Generator) -> tuple[Gains, float, float, np.ndarray]:
+    """Random gains over decades, an isotropic inertia β (kg), a stiffness k (N/m), a unit n."""
+    g = Gains(kp=10 ** rng.uniform(1, 4), kd=10 ** rng.uniform(0, 3), kf=rng.uniform(0, 5), ki=10 ** rng.uniform(-1, 3))
+    n = rng.normal(size=3)
+    return g, float(10 ** rng.uniform(-0.5, 1.5)), float(10 ** rng.uniform(2, 5)), n / np.linalg.norm(n)
+
+
+def _channel_bases(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Orthonormal bases (7x3, 7x2) of the normal channel (nᵀẋ, nᵀe, s_n) and one tangential (pᵀẋ, pᵀe)."""
+    p = closedloop.plane_frame(n)[:, 0]
+    E_n = np.zeros((7, 3))
+    E_n[0:3, 0], E_n[3:6, 1], E_n[6, 2] = n, n, 1.0
+    E_t = np.zeros((7, 2))
+    E_t[0:3, 0], E_t[3:6, 1] = p, p
+    return E_n, E_t
+
+
+def test_channel_polynomials_are_the_eigenvalue_polynomials_of_F0(rng):
+    """The generated coefficients equal β·numpy.poly of the channel blocks of numeric F₀(βI).
+
+    Each block is the restriction of F₀ (the channel is invariant: F₀ E = E A, by residual),
+    for a random unit n; the whole 7x7 polynomial is the product normal · tangential² / β³.
+    """
+    for _ in range(20):
+        g, beta, k, n = _channel_point(rng)
+        F = closedloop.closed_loop_matrix(g, beta, k, n)
+        normal, tangential = closedloop.channel_polynomials(g.kp, g.kd, g.kf, g.ki, beta, k)
+        for E, coeffs in zip(_channel_bases(n), (normal, tangential), strict=True):
+            A = E.T @ F @ E
+            np.testing.assert_allclose(F @ E, E @ A, rtol=0, atol=1e-12 * np.abs(F).max())
+            np.testing.assert_allclose(coeffs, beta * np.poly(A), rtol=CHARPOLY_EIG_RTOL, atol=0)
+        full = np.polymul(normal, np.polymul(tangential, tangential)) / beta**3
+        np.testing.assert_allclose(np.poly(F), full, rtol=1e-7, atol=0)  # 7x7, repeated roots: looser
+
+
+def test_channel_forms_are_the_derivation_at_random_points(rng):
+    """Polynomials, Hurwitz determinants, margin and the k limit against sympy's own evaluation."""
+    o = D.objects
+    for _ in range(N_POINTS):
+        g, beta, k, _n = _channel_point(rng)
+        lam = beta * rng.uniform(1, 3)
+        sub = {SYMBOLS["kp"]: g.kp, SYMBOLS["kd"]: g.kd, SYMBOLS["kf"]: g.kf, SYMBOLS["ki"]: g.ki,
+               SYMBOLS["beta"]: beta, SYMBOLS["k"]: k, SYMBOLS["lambda_max"]: lam}
+        sub = {s: sp.Rational(v) for s, v in sub.items()}
+
+        def want(expr, sub=sub):
+            v = sp.sympify(expr).xreplace(sub)
+            return np.array(v.evalf(30).tolist() if isinstance(v, sp.MatrixBase) else v.evalf(30), dtype=float).reshape(-1)
+
+        got_poly = closedloop.channel_polynomials(g.kp, g.kd, g.kf, g.ki, beta, k)
+        got_hurwitz = closedloop.hurwitz_determinants(g.kp, g.kd, g.kf, g.ki, beta, k)
+        for got, key in zip(got_poly + got_hurwitz, ("charpoly_normal", "charpoly_tangential", "hurwitz_normal",
+                                                      "hurwitz_tangential"), strict=True):
+            _close(got, want(o[key]))
+        _close(np.array(closedloop.routh_margin(g.kp, g.kd, g.kf, g.ki, beta, k)), want(o["routh_margin"]))
+        slope = float(want(o["routh_k_slope"])[0])
+        limit = closedloop.routh_stiffness_limit(g, lam)
+        assert (limit is None) == (slope >= 0)
+        if limit is not None:
+            _close(np.array(limit), want(o["routh_k_limit"]))
+
+
+def test_hurwitz_determinants_are_those_of_the_eigenvalue_polynomial(rng):
+    """Leading minors of the Hurwitz matrix of numpy.poly(F₀ block); Δ_2's sign is the eigenvalue verdict."""
+    stable_seen = unstable_seen = 0
+    for _ in range(40):
+        g, beta, k, n = _channel_point(rng)
+        F = closedloop.closed_loop_matrix(g, beta, k, n)
+        h_n, h_t = closedloop.hurwitz_determinants(g.kp, g.kd, g.kf, g.ki, beta, k)
+        for E, h in zip(_channel_bases(n), (h_n, h_t), strict=True):
+            a = beta * np.poly(E.T @ F @ E)
+            m = len(a) - 1
+            H = np.array([[a[2 * j - i + 1] if 0 <= 2 * j - i + 1 <= m else 0.0 for j in range(m)] for i in range(m)])
+            minors = np.array([np.linalg.det(H[:r, :r]) for r in range(1, m + 1)])
+            # Δ_r is a sum of products of r coefficients: its rounding is relative to that scale
+            scale = np.array([np.prod(np.sort(np.abs(a))[::-1][:r]) for r in range(1, m + 1)])
+            assert np.all(np.abs(h - minors) <= CHARPOLY_EIG_RTOL * np.maximum(np.abs(minors), scale))
+        stable = bool(np.linalg.eigvals(F).real.max() < 0)
+        if abs(h_n[1]) > 1e-6 * g.kd * (g.kp + (1 + g.kf) * k):  # away from the boundary
+            assert (h_n[1] > 0) == stable
+            stable_seen += stable
+            unstable_seen += not stable
+    assert stable_seen >= 5 and unstable_seen >= 5, "the sample must exercise both verdicts"
+
+
+def test_routh_stiffness_limit_sits_exactly_on_the_eigenvalue_boundary(rng):
+    """Slightly below the closed-form k limit F₀(λ_M I) is stable, slightly above it is not
+    (eigenvalues, random unit n); at it a pair of poles is on the imaginary axis; and the limit
+    is worst at β = λ_M (a smaller β is still stable just above it)."""
+    checked = 0
+    while checked < 10:
+        g, lam, _k, n = _channel_point(rng)
+        limit = closedloop.routh_stiffness_limit(g, lam)
+        if limit is None:
+            assert np.linalg.eigvals(closedloop.closed_loop_matrix(g, lam, 1e9, n)).real.max() < 0
+            continue
+        checked += 1
+        below, at, above = (np.linalg.eigvals(closedloop.closed_loop_matrix(g, lam, limit * f, n))
+                            for f in (1 - LIMIT_SIDE, 1.0, 1 + LIMIT_SIDE))
+        assert below.real.max() < 0 < above.real.max()
+        assert abs(at.real.max()) <= 1e-7 * np.abs(at).max()
+        smaller = np.linalg.eigvals(closedloop.closed_loop_matrix(g, 0.5 * lam, limit * (1 + LIMIT_SIDE), n))
+        assert smaller.real.max() < 0
+        assert abs(float(closedloop.routh_margin(g.kp, g.kd, g.kf, g.ki, lam, limit))) <= 1e-12
+
+
+def test_consumers_get_the_home_channel_numbers(rng):
+    """linear and envelope answer with the home's channel forms (no second copy)."""
+    from lyapforce.envelope import k_max_continuous
+
+    for _ in range(N_POINTS):
+        g, beta, k, _n = _channel_point(rng)
+        normal, tangential = linear.characteristic_polynomials(g, beta, k)
+        home = closedloop.channel_polynomials(g.kp, g.kd, g.kf, g.ki, beta, k)
+        np.testing.assert_array_equal(normal, home[0])
+        np.testing.assert_array_equal(tangential, home[1])
+        assert linear.hurwitz_margin(g.kp, g.kd, g.kf, g.ki, beta, k) == closedloop.routh_margin(g.kp, g.kd, g.kf, g.ki, beta, k)
+        bounds = PlantBounds(lambda_max=beta, phi=0.0, lambda_min=0.5 * beta)
+        assert k_max_continuous(g, bounds) == closedloop.routh_stiffness_limit(g, beta)

@@ -37,6 +37,18 @@ def test_derive_is_cached():
     assert derive() is D
 
 
+def test_isotropic_channels_are_proven_for_every_unit_normal():
+    """The channels of F0(beta I) rest on proofs (invariance, factorisation, Routh, k limit), which hold."""
+    wanted = {"iso_F0", "iso_normal_channel", "iso_tangential_channel", "iso_channel_polynomials", "iso_factorises",
+              "iso_coefficients_positive", "iso_tangential_hurwitz", "iso_routh", "iso_margin", "iso_k_limit"}
+    held = {p.name: p.holds for p in D.proofs_for("27")}
+    assert wanted <= set(held) and all(held[name] for name in wanted)
+    # the coefficients hold only the gains, beta, k and lambda_M: neither n nor B is left in them
+    allowed = {SYMBOLS[name] for name in ("kp", "kd", "kf", "ki", "beta", "k", "lambda_max")}
+    for key in ("charpoly_normal", "charpoly_tangential", "hurwitz_normal", "routh_margin", "routh_k_limit"):
+        assert sp.sympify(D.objects[key]).free_symbols <= allowed, key
+
+
 def test_every_equation_12_to_43_is_reported():
     assert [c.eq for c in D.equations] == ALL_EQS
     for c in D.equations:
