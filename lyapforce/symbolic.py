@@ -23,6 +23,11 @@ Every identity is proven by reducing a residual to exactly zero; each proof is k
 (38) and (40) through Schur complements of their 2x2 blocks -- they are not typed in -- and
 are compared with the print in :attr:`Derivation.equations`.
 
+Beyond the paper, the linearised loop F0 of (27) at ``B = beta I`` is split into its normal
+and tangential channels: their characteristic polynomials, Hurwitz determinants, the Routh
+condition and the stiffness limit solved from it (:func:`_isotropic_channels`), proven for
+every unit n, for :mod:`lyapforce.linear` and :mod:`lyapforce.envelope`.
+
 Errata found (see :func:`derive` and ``lyapforce derive``): (36), (38) and (39) print
 ``s_n^2`` where the derivation gives ``sdot_n^2 = (n^T e)^2``; (43) prints
 ``rho^2 lambda_M^2`` where the derivation (and dimensional analysis) gives ``rho^2 lambda_M``;
@@ -1173,7 +1178,8 @@ def derive() -> Derivation:
     (17)-(24); the closed loop ``M zdot = G z`` giving F (27) with the offsets cancelling;
     P (30), PF (32), Pdot/2 (33), Vdot (31)/(34); (36) through (35) and (24); the bound (38)
     through (37) and (28); V (39)/(40); the conditions (41)-(43) as Schur complements of the
-    2x2 blocks of (38) and (40), and the rho window they imply. Each identity is a
+    2x2 blocks of (38) and (40), and the rho window they imply; beyond the paper, the
+    channels of F0 at ``B = beta I`` and their Routh condition. Each identity is a
     :class:`Proof`; each numbered equation is compared with :mod:`lyapforce.paper`.
 
     Returns
