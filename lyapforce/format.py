@@ -14,11 +14,14 @@ is 0), and a scalar at most ``zero_below`` in magnitude prints as ``0``.
 
 from __future__ import annotations
 
+import functools
 import math
+import re
 from collections.abc import Sequence
 from typing import Any
 
-__all__ = ["fmt", "fmt_vec", "fmt_interval", "gain_flags_text", "sampled_verdict_text", "linearized_verdict_text", "guaranteed_region_text", "MINUS", "ZERO_RTOL"]
+__all__ = ["fmt", "fmt_vec", "fmt_interval", "gain_flags_text", "sampled_verdict_text", "linearized_verdict_text", "guaranteed_region_text", "sensor_text", "prose", "MINUS",
+           "ZERO_RTOL"]
 
 #: The typographic minus sign (U+2212); a hyphen is not a minus.
 MINUS = "\u2212"
@@ -271,3 +274,69 @@ def guaranteed_region_text(region: object, *, plain: bool = False) -> str:
         f"{fmt(r.guaranteed_error_tangential, sig, unit='m', plain=plain)}), ‖ẋ(0)‖ ≤ "
         f"{fmt(r.guaranteed_speed, sig, unit='m/s', plain=plain)} at zero error"
     )
+
+
+# --------------------------------------------------------------------------- prose
+#: Plain-text notation of the derivation (lyapforce.symbolic) and how a reader sees it.
+_PROSE: tuple[tuple[str, str], ...] = (
+    (r"\bVdot\b", "dV/dt"),
+    (r"\bQ38\b", "Q₃₈"),
+    (r"\bk\*P40_s\(k=([^)]*)\)", r"k·P₄₀ (sₙ, ṡₙ) block at k = \1 N/m"),
+    (r"\bP40_xe\(([^)]*)\)", r"P₄₀ (ẋ, e) block at \1"),
+    (r"\bP40_xe\b", "P₄₀ (ẋ, e) block"),
+    (r"\bP40_s\b", "P₄₀ (sₙ, ṡₙ) block"),
+    (r"\blambda_max\b", "λ_M"),
+    (r"\blambda_min\b", "λ_m"),
+    (r"\(x\) I3?\b", "⊗ I₃"),
+    (r"\bsdot_n\b", "ṡₙ"),
+    (r"\bxdot\b", "ẋ"),
+    (r"\bzdot\b", "ż"),
+    (r"\bedot\b", "ė"),
+    (r"\bwdot\b", "ẇ"),
+    (r"\bBdot\b", "Ḃ"),
+    (r"\bPdot\b", "Ṗ"),
+    (r"\bs_n\b", "sₙ"),
+    (r"\bf_dn\b", "f_dn"),
+    (r"\bx_inf\b", "x∞"),
+    (r"\bx0\b", "x₀"),
+    (r"\bx_d\b", "x_d"),
+    (r"\blambda_M\b", "λ_M"),
+    (r"\blambda_m\b", "λ_m"),
+    (r"\blambda\b", "λ"),
+    (r"\brho\b", "ρ"),
+    (r"\bPhi\b", "Φ"),
+    (r"\bepsilon_i\b", "εᵢ"),
+    (r"\bomega\b", "ω"),
+    (r"\|\|([^|]+)\|\|", r"‖\1‖"),
+    (r"\bint_0\^t\b", "∫₀ᵗ"),
+    (r"\^T\b", "ᵀ"),
+    (r"\^-1\b", "⁻¹"),
+    (r"\^2\b", "²"),
+    (r"\*\*2\b", "²"),
+    (r"\s*\*\s*", " "),
+    (r"\s+-\s+", " − "),
+    (r"<=", "≤"),
+    (r">=", "≥"),
+)
+
+
+@functools.lru_cache(maxsize=512)
+def prose(text: str) -> str:
+    """Write the derivation's plain-text notation with Unicode symbols, for a reader.
+
+    ``sdot_n^2`` becomes ``ṡₙ²``, ``n^T(x - x0)`` becomes ``nᵀ(x − x₀)``, ``rho`` ``ρ``;
+    ``Vdot`` becomes ``dV/dt`` (a combining dot over V is invisible in some browsers, and V
+    has no precomposed dotted form). The result is plain text: callers still escape it.
+
+    Parameters
+    ----------
+    text : str
+        A note of :class:`lyapforce.symbolic.EquationCheck` or another plain-text sentence.
+
+    Returns
+    -------
+    str
+    """
+    for pattern, repl in _PROSE:
+        text = re.sub(pattern, repl, text)
+    return text

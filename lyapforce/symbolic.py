@@ -1087,7 +1087,7 @@ def _equation_table(
             "DIFFERS: prints rho^2 lambda_M^2, dimensionally inconsistent (N/m vs kg^2/s^2); the derivation gives "
             f"rho^2 lambda_M (block 1 of (40)). On its own the print is weaker for lambda_M < 1 kg "
             f"(lambda_M = 0.5 kg, rho = 1/s, k_P = 0.3 N/m passes it, slack {pr_slack:.3g}, not the derivation, "
-            f"slack {de_slack:.3g}; P40_xe then has eigenvalue {min_eig:.3g} < 0), but (41) implies the derived (43) "
+            f"slack {de_slack:.3g}; block 1 of (40) then has eigenvalue {min_eig:.3g} < 0), but (41) implies the derived (43) "
             + ("(proven), so the misprint never admits unsafe gains; for lambda_M > 1 kg it needlessly shrinks the window"
                if ok("41_implies_43") else "(NOT proven: see the proofs)")
         ),

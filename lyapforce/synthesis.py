@@ -100,7 +100,7 @@ OBJECTIVE = (
     "limits (k_I >= limits.ki.min > 0). (ii) Fix ω at "
     f"{100 * (1 - RATE_BACKOFF):g} % of that largest rate ω* (ω* itself when the gain limits, "
     "not the inequalities, cap it) and choose ρ and the gains maximising the scaled dissipation "
-    "margin λ_min(D⁻¹ Q38 D⁻¹), D = diag(1, ρ), at the nominal bounds [N·s/m]. (iii) At that ρ, "
+    "margin λ_min(D⁻¹ Q₃₈ D⁻¹), D = diag(1, ρ), at the nominal bounds [N·s/m]. (iii) At that ρ, "
     "keeping that margin (to 1e-6), take the smallest k_F (least force-noise gain, best-damped "
     "stiff contact mode)."
 )
@@ -1161,7 +1161,7 @@ def tune(
     (ii) fix ω = (1 − ``rate_backoff``)·ω* (ω* itself when the limits or a fixed ρ, not
          (41)/(43), cap it: then the LMIs still have room at ω*) and sweep ρ (one SDP per ρ;
          grid, then golden section in log ρ) maximising the scaled dissipation margin
-         ``λ_min(D⁻¹ Q38 D⁻¹)``, D = diag(1, ρ), at the nominal bounds (N·s/m). With the
+         ``λ_min(D⁻¹ Q₃₈ D⁻¹)``, D = diag(1, ρ), at the nominal bounds (N·s/m). With the
          present blocks ``D⁻¹ Q38 D⁻¹ = [[k_D − ρ(λ_M + Φ/2), −k_D/2], [−k_D/2, k_P/ρ]]``
          decreases with ρ, so the sweep ends at the smallest admissible ρ; it is kept
          generic so that another margin (e.g. the unscaled μ) can be swapped in.

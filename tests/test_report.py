@@ -644,7 +644,7 @@ def derived_reports(derived_job: JobResult) -> tuple[str, str]:
 
 
 #: Code notation that must never reach a reader of either report.
-RAW_NOTATION = ("**", "^T", "sdot_", "Vdot", "n^T(")
+RAW_NOTATION = ("**", "^T", "sdot_", "Vdot", "n^T(", "Q38", "P40_", "lambda_max", "lambda_min", "(x) I")
 
 
 @pytest.mark.parametrize("fmt_name", ["pdf", "html"])
@@ -714,10 +714,13 @@ def test_to_typst_refuses_what_it_does_not_know(latex: str):
     [
         ("prints s_n^2; the derivation gives sdot_n^2 = (n^T e)^2", "prints sₙ²; the derivation gives ṡₙ² = (nᵀ e)²"),
         ("f = 0 when n^T(x - x0) < 0", "f = 0 when nᵀ(x − x₀) < 0"),
-        ("Schur complement of Q38 (Vdot <= 0)", "Schur complement of Q38 (dV/dt ≤ 0)"),
+        ("Schur complement of Q38 (Vdot <= 0)", "Schur complement of Q₃₈ (dV/dt ≤ 0)"),
         ("k_D - rho*lambda_M > k_D**2*rho/(4*k_P)", "k_D − ρ λ_M > k_D² ρ/(4 k_P)"),
+        ("P40_xe(lambda_max)", "P₄₀ (ẋ, e) block at λ_M"),
+        ("k*P40_s(k=5000)", "k·P₄₀ (sₙ, ṡₙ) block at k = 5000 N/m"),
+        ("Q38 (x) I3", "Q₃₈ ⊗ I₃"),
     ],
-    ids=["sdot", "normal-gap", "vdot", "sympy-str"],
+    ids=["sdot", "normal-gap", "vdot", "sympy-str", "block-xe", "block-s", "kron"],
 )
 def test_prose(text: str, shown: str):
     from lyapforce.report.math import prose

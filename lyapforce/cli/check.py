@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from ..format import gain_flags_text, linearized_verdict_text
+from ..format import gain_flags_text, linearized_verdict_text, prose
 from ..spec import positive_number, to_dict
 from ..status import LINEAR_SEARCH_ANY_SPD, BoundsKind, theorem_scope
 from ..workflow import problem_bounds
@@ -85,18 +85,18 @@ def render_check(res: CheckResult) -> str:
     m = res.margins
     lines += [
         "",
-        f"dissipation margin μ = λ_min(Q38 ⊗ I3) = {num(m.dissipation)} (mixed units)",
-        f"scaled dissipation μ_s = λ_min(D⁻¹Q38D⁻¹), D = diag(1, ρ): {num(m.dissipation_scaled)} N·s/m",
+        f"dissipation margin μ = λ_min(Q₃₈ ⊗ I₃) = {num(m.dissipation)} (mixed units)",
+        f"scaled dissipation μ_s = λ_min(D⁻¹Q₃₈D⁻¹), D = diag(1, ρ): {num(m.dissipation_scaled)} N·s/m",
         f"robustness γ* (λ_M and Φ may both grow by this factor): {num(m.robustness)}",
         "",
-        f"certificate (numpy eigvalsh; passes when λ_min(D^-1/2 M D^-1/2) >= {num(res.certificate.rtol)}, "
+        f"certificate (numpy eigvalsh; passes when λ_min(D^-1/2 M D^-1/2) ≥ {num(res.certificate.rtol)}, "
         "D = diag(M)):",
     ]
     scaled = res.certificate.scaled_eigenvalues
     for name, ev in res.certificate.eigenvalues.items():
         se = scaled.get(name)
         tail = f", scaled λ_min = {num(se[0])}" if se is not None and len(se) else ", diagonal not > 0"
-        lines.append(f"  {name:<22} λ_min = {num(ev[0])}, λ_max = {num(ev[-1])}{tail}")
+        lines.append(f"  {prose(name):<40} λ_min = {num(ev[0])}, λ_max = {num(ev[-1])}{tail}")
     for name, c in res.certificate.sdot_coefficient.items():
         lines.append(f"  ṡ_n² coefficient at {name}: {num(c)}")
     if res.reason:

@@ -440,7 +440,7 @@ def build_context(job: JobResult) -> dict[str, Any]:
                 for eq, c in sorted(chk.conditions.items())
             ],
             "margins": [
-                {"name": "dissipation margin μ (smallest eigenvalue of Q38 at ρ; mixed units)", "value": fmt(chk.margins.dissipation)},
+                {"name": "dissipation margin μ (smallest eigenvalue of Q₃₈ at ρ; mixed units)", "value": fmt(chk.margins.dissipation)},
                 {"name": "dissipation margin in (ẋ, ρe) coordinates (N·s/m)", "value": fmt(chk.margins.dissipation_scaled)},
                 {"name": "robustness factor γ* (λ_M and Φ may both grow by this factor)", "value": fmt(chk.margins.robustness)},
                 {"name": "required robustness factor γ_min", "value": fmt(job.problem.design.robustness_min)},
@@ -458,10 +458,10 @@ def build_context(job: JobResult) -> dict[str, Any]:
             "verified": fmt(not job.certificate_failures),
             "rtol": fmt(cert.rtol),
             "sdot": [{"name": str(n), "value": fmt(v)} for n, v in cert.sdot_coefficient.items()],
-            "failures": list(job.certificate_failures),
+            "failures": [prose(f) for f in job.certificate_failures],
             "blocks": [
                 {
-                    "name": str(name),
+                    "name": prose(str(name)),
                     "description": block_description(str(name)),
                     "eigenvalues": ", ".join(fmt(v) for v in np.sort(np.asarray(ev, dtype=float))),
                     "min": fmt(float(np.min(ev)) if len(ev) else None),

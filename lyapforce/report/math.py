@@ -19,6 +19,7 @@ from xml.etree import ElementTree
 from markupsafe import Markup
 
 from ..errors import LyapforceError
+from ..format import prose  # the derivation's plain-text notation in Unicode, one home
 
 __all__ = ["to_mathml", "to_typst", "prose", "MathConversionError", "EQUATIONS"]
 
@@ -328,59 +329,3 @@ def to_typst(latex: str) -> str:
     return re.sub(r"\s+", " ", body).strip()
 
 
-# --------------------------------------------------------------------------- prose
-#: Plain-text notation of the derivation (lyapforce.symbolic) and how a reader sees it.
-_PROSE: tuple[tuple[str, str], ...] = (
-    (r"\bVdot\b", "dV/dt"),
-    (r"\bsdot_n\b", "ṡₙ"),
-    (r"\bxdot\b", "ẋ"),
-    (r"\bzdot\b", "ż"),
-    (r"\bedot\b", "ė"),
-    (r"\bwdot\b", "ẇ"),
-    (r"\bBdot\b", "Ḃ"),
-    (r"\bPdot\b", "Ṗ"),
-    (r"\bs_n\b", "sₙ"),
-    (r"\bf_dn\b", "f_dn"),
-    (r"\bx_inf\b", "x∞"),
-    (r"\bx0\b", "x₀"),
-    (r"\bx_d\b", "x_d"),
-    (r"\blambda_M\b", "λ_M"),
-    (r"\blambda_m\b", "λ_m"),
-    (r"\blambda\b", "λ"),
-    (r"\brho\b", "ρ"),
-    (r"\bPhi\b", "Φ"),
-    (r"\bepsilon_i\b", "εᵢ"),
-    (r"\bomega\b", "ω"),
-    (r"\|\|([^|]+)\|\|", r"‖\1‖"),
-    (r"\bint_0\^t\b", "∫₀ᵗ"),
-    (r"\^T\b", "ᵀ"),
-    (r"\^-1\b", "⁻¹"),
-    (r"\^2\b", "²"),
-    (r"\*\*2\b", "²"),
-    (r"\s*\*\s*", " "),
-    (r"\s+-\s+", " − "),
-    (r"<=", "≤"),
-    (r">=", "≥"),
-)
-
-
-@lru_cache(maxsize=512)
-def prose(text: str) -> str:
-    """Write the derivation's plain-text notation with Unicode symbols, for a reader.
-
-    ``sdot_n^2`` becomes ``ṡₙ²``, ``n^T(x - x0)`` becomes ``nᵀ(x − x₀)``, ``rho`` ``ρ``;
-    ``Vdot`` becomes ``dV/dt`` (a combining dot over V is invisible in some browsers, and V
-    has no precomposed dotted form). The result is plain text: callers still escape it.
-
-    Parameters
-    ----------
-    text : str
-        A note of :class:`lyapforce.symbolic.EquationCheck` or another plain-text sentence.
-
-    Returns
-    -------
-    str
-    """
-    for pattern, repl in _PROSE:
-        text = re.sub(pattern, repl, text)
-    return text
