@@ -726,6 +726,16 @@ def _channel_kw(kp: Any, kd: Any, kf: Any, ki: Any, beta: Any, stiffness: Any) -
     return kw, np.broadcast_shapes(*(np.shape(v) for v in kw.values()))
 
 
+def _channel_pair(
+    kind: str, sizes: tuple[int, int], *args: Any
+) -> tuple[np.ndarray, np.ndarray]:
+    """The generated form ``"<kind> normal"`` and ``"<kind> tangential"`` at the channel arguments."""
+    nf = forms()
+    kw, shape = _channel_kw(*args)
+    return (np.broadcast_to(nf[f"{kind} normal"](**kw), shape + (sizes[0],)),
+            np.broadcast_to(nf[f"{kind} tangential"](**kw), shape + (sizes[1],)))
+
+
 def channel_polynomials(
     kp: Any, kd: Any, kf: Any, ki: Any, beta: Any, stiffness: Any
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -752,11 +762,7 @@ def channel_polynomials(
     tangential : ndarray, shape ``broadcast + (3,)``
         Coefficients of the quadratic, highest power first.
     """
-    nf = forms()
-    kw, shape = _channel_kw(kp, kd, kf, ki, beta, stiffness)
-    normal = np.broadcast_to(nf["charpoly normal"](**kw), shape + (4,))
-    tangential = np.broadcast_to(nf["charpoly tangential"](**kw), shape + (3,))
-    return normal, tangential
+    return _channel_pair("charpoly", (4, 3), kp, kd, kf, ki, beta, stiffness)
 
 
 def hurwitz_determinants(
@@ -783,11 +789,7 @@ def hurwitz_determinants(
     normal : ndarray, shape ``broadcast + (3,)``
     tangential : ndarray, shape ``broadcast + (2,)``
     """
-    nf = forms()
-    kw, shape = _channel_kw(kp, kd, kf, ki, beta, stiffness)
-    normal = np.broadcast_to(nf["hurwitz normal"](**kw), shape + (3,))
-    tangential = np.broadcast_to(nf["hurwitz tangential"](**kw), shape + (2,))
-    return normal, tangential
+    return _channel_pair("hurwitz", (3, 2), kp, kd, kf, ki, beta, stiffness)
 
 
 def routh_margin(kp: Any, kd: Any, kf: Any, ki: Any, beta: Any, stiffness: Any) -> Any:
