@@ -20,6 +20,7 @@ __all__ = [
     "CertificateError",
     "SimulationError",
     "SolverInaccurateWarning",
+    "BoundsCoverageWarning",
     "WorkLimitError",
     "ProofError",
     "ProofBudgetError",
@@ -97,6 +98,14 @@ class SimulationError(LyapforceError, RuntimeError):
 
 class SolverInaccurateWarning(UserWarning):
     """A solver returned an ``*_inaccurate`` status; results are re-checked but flagged."""
+
+
+class BoundsCoverageWarning(UserWarning):
+    """The plant bounds do not cover the whole motion the certificate allows.
+
+    Raised when the error ball ``‖x − x∞‖ ≤ e_max`` of the theorem leaves the workspace box
+    the bounds were computed over: enlarge the box or lower ``workspace.e_max``.
+    """
 
 
 class WorkLimitError(SpecError):

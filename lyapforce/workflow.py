@@ -29,13 +29,14 @@ that ``import lyapforce.simulate`` stays light.)
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 from .bounds import BoundsResult, plant_bounds_for
 from .conditions import CheckResult, check
-from .errors import InfeasibleError, SpecError
+from .errors import BoundsCoverageWarning, InfeasibleError, SpecError
 from .spec import Gains, PlantBounds, Problem, Workspace
 from .status import BoundsKind, GainSource, SamplePeriodStatus, Verdict
 from .synthesis import TuneResult, tune
@@ -179,7 +180,32 @@ def problem_bounds(problem: Problem, *, show_progress: bool | None = None) -> Pr
         return _proven_problem_bounds(problem, show_progress)
     result = plant_bounds_for(problem, show_progress=show_progress)
     plant = problem.bounds if problem.bounds is not None else result.to_plant_bounds()
+    if problem.bounds is None and problem.workspace is not None:
+        outside = _ball_outside_note(problem)
+        if outside:
+            warnings.warn(outside, BoundsCoverageWarning, stacklevel=2)
+            result = replace(result, notes=(*result.notes, outside))
     return ProblemBounds(plant=plant, kind=BoundsKind(result.kind), result=result)
+
+
+def _ball_outside_note(problem: Problem) -> str:
+    """A note when the error ball around the task's equilibrium leaves the workspace box; else ``""``.
+
+    The theorem needs (28) and (37) wherever the motion ``‖x − x∞‖ ≤ e_max`` can go; bounds
+    over a box that does not hold that ball do not cover all of it (proven bounds refuse it).
+    """
+    ws = problem.workspace
+    assert ws is not None
+    worst = 0.0
+    for x in _equilibria(problem):
+        for lo, c, hi in zip(ws.lower, x, ws.upper, strict=True):
+            worst = max(worst, lo - (c - ws.e_max), (c + ws.e_max) - hi)
+    if worst <= 0.0:
+        return ""
+    return (f"the error ball ‖x − x∞‖ ≤ e_max = {ws.e_max:g} m around the task's equilibrium "
+            f"(k_min to k_max) leaves the workspace box by up to {worst * 1e3:.3g} mm: the bounds "
+            "do not cover the whole motion the theorem allows; enlarge the box or lower "
+            "workspace.e_max")
 
 
 def _equilibria(problem: Problem) -> tuple[tuple[float, float, float], ...]:

@@ -233,3 +233,31 @@ def test_the_job_refuses_a_design_made_for_another_problem():
     other = dataclasses.replace(load_problem(POINT), name="another")
     with pytest.raises(SpecError, match="another problem"):
         run_job(other, designed=made, show_progress=False, quick=True)
+
+
+@pytest.mark.parametrize(("floor", "leaves"), [(0.0975, False), (0.0985, True), (0.10, True)])
+def test_bounds_over_a_box_that_leaves_out_the_error_ball_say_so(floor, leaves):
+    """(28) and (37) must hold wherever ‖x − x∞‖ ≤ e_max can take the arm: a box that does
+    not hold that ball (x∞ at z = 0.148 m for k_min, e_max = 0.05 m: lowest point 0.098 m)
+    gives a warning and a note, on either side of the edge; the built-in default holds it."""
+    import warnings
+
+    from lyapforce.errors import BoundsCoverageWarning
+
+    base = default_problem()
+    point = dataclasses.replace(base, robot=dataclasses.replace(base.robot, name="point"))
+    lower = (*point.workspace.lower[:2], floor)
+    prob = dataclasses.replace(point, workspace=dataclasses.replace(point.workspace, lower=lower))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        pb = problem_bounds(prob, show_progress=False)
+    said = [w for w in caught if issubclass(w.category, BoundsCoverageWarning)]
+    assert bool(said) is leaves
+    assert any("error ball" in n and "leaves the workspace box" in n for n in pb.result.notes) is leaves
+    if leaves:
+        mm = (floor - 0.098) * 1e3  # the equilibrium at k_min is the lower one
+        assert f"by up to {mm:.3g} mm" in str(said[0].message)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        problem_bounds(dataclasses.replace(base, robot=point.robot), show_progress=False)
+    assert not [w for w in caught if issubclass(w.category, BoundsCoverageWarning)]

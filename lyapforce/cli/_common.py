@@ -18,7 +18,13 @@ import numpy as np
 import typer
 
 from .._io import OutputError
-from ..errors import LyapforceError, SolverInaccurateWarning, SpecError, interrupted
+from ..errors import (
+    BoundsCoverageWarning,
+    LyapforceError,
+    SolverInaccurateWarning,
+    SpecError,
+    interrupted,
+)
 from ..format import fmt, fmt_interval
 from ..spec import Gains, PlantBounds, Problem, default_problem, load_problem, to_dict
 
@@ -86,8 +92,8 @@ def _print_warnings(caught: list[warnings.WarningMessage]) -> None:
             continue
         seen.add(key)
         text = str(w.message).strip().splitlines()[0] if str(w.message).strip() else w.category.__name__
-        if issubclass(w.category, SolverInaccurateWarning):
-            typer.echo(f"warning: {text}", err=True)
+        if issubclass(w.category, (SolverInaccurateWarning, BoundsCoverageWarning)):  # lyapforce's own
+            typer.echo(f"warning: {text}" + ("" if text.endswith(".") else "."), err=True)
         else:
             typer.echo(f"warning: {text} ({w.category.__name__}).", err=True)
 
