@@ -27,9 +27,12 @@ def test_setup_commands_are_the_readmes_first_two_lines() -> None:
     commands = lyapforce_docs.readme_commands().splitlines()
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     assert len(commands) == 2
-    assert commands[0].startswith("python -m pip install") and "lyapforce tune" in commands[0]
-    assert commands[1].endswith("python -m pytest")
+    venv = "python3 -m venv .venv && . .venv/bin/activate && "  # works where pip refuses (PEP 668)
+    assert commands[0].startswith(venv + "python -m pip install") and "lyapforce tune" in commands[0]
+    assert commands[1].startswith(venv) and commands[1].endswith("python -m pytest")
     assert readme.index(commands[0]) < readme.index(commands[1]) < readme.index("## ")
+    # CI runs the second one verbatim
+    assert commands[1] in (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
 
 
 def test_api_page_lists_every_public_name_once() -> None:
