@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from . import _interrupt
 from . import tolerances as tol
 from ._progress import progress_bar
 from .errors import LyapforceError, SimulationError, SpecError
@@ -596,6 +597,7 @@ def run_campaign(
 
             _fastsim.prepare(len(samples) * _steps_per_run(problem, kwargs))
             for s in samples:
+                _interrupt.check()  # a Ctrl-C swallowed during the compile acts here
                 results.append(run_sample(problem, gains, s, **kwargs))
                 bar.advance()
         elif executor == "processes":
@@ -652,6 +654,7 @@ def _run_pool(
                     for s in itertools.islice(pending, window)}
         while inflight:
             done, inflight = cf.wait(inflight, return_when=cf.FIRST_COMPLETED)
+            _interrupt.check()
             for fut in done:
                 results.append(fut.result())
                 bar.advance()

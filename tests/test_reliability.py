@@ -676,3 +676,44 @@ class TestSchema:
     def test_number_range_matches_the_loader(self) -> None:
         num = problem_json_schema()["properties"]["gains"]["properties"]["kp"]
         assert num["maximum"] == MAGNITUDE_MAX
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+def test_a_ctrl_c_swallowed_by_a_library_still_ends_the_command():
+    """A SIGINT raised inside a finaliser is printed as "Exception ignored" and dropped by
+    Python (seen once during numba's compile in a campaign); the flag it set ends the command
+    with exit 130 at its next step, and the campaign loop stops at its next run."""
+    import gc
+    import signal as _signal
+
+    import typer
+    from typer.testing import CliRunner
+
+    from lyapforce import _interrupt
+    from lyapforce.cli._common import guarded
+
+    steps: list[int] = []
+
+    class Swallows:
+        def __del__(self) -> None:  # the interrupt lands here and Python drops it
+            os.kill(os.getpid(), _signal.SIGINT)
+            time.sleep(0.05)
+
+    @guarded
+    def body() -> None:
+        Swallows()
+        gc.collect()
+        for i in range(3):  # a long loop with steps
+            _interrupt.check()
+            steps.append(i)
+
+    app = typer.Typer()
+    app.command()(body)
+    res = CliRunner().invoke(app, [])
+    assert res.exit_code == 130, res.output
+    assert "error: interrupted." in res.output
+    assert steps == []  # stopped at the first step after the swallowed interrupt
+    # the handler is Python's again, and the flag does not outlive the command
+    assert _signal.getsignal(_signal.SIGINT) is _signal.default_int_handler
+    assert not _interrupt.requested()
+    _interrupt.check()

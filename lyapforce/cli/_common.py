@@ -17,6 +17,7 @@ from typing import Annotated, Any, TypeVar
 import numpy as np
 import typer
 
+from .. import _interrupt
 from .._io import OutputError
 from ..errors import (
     BoundsCoverageWarning,
@@ -125,12 +126,14 @@ def guarded(fn: F) -> F:
         caught: list[warnings.WarningMessage] = []
         try:
             try:
-                with _record_warnings() as rec:
+                with _record_warnings() as rec, _interrupt.noted():
                     caught = rec  # type: ignore[assignment]
                     warnings.simplefilter("default")
                     for category in _IGNORED:
                         warnings.simplefilter("ignore", category)
                     out = fn(*args, **kwargs)
+                    # A Ctrl-C that a library swallowed (raised inside a finaliser) still ends here.
+                    _interrupt.check()
                     _flush_stdout()  # a closed pipe or a full disk shows here, not at exit
                     return out
             finally:
