@@ -127,6 +127,7 @@ __all__ = [
     "write_document_schema",
     "SCHEMA_PATH",
     "envelope_scope_text",
+    "simulation_scope",
 ]
 
 #: Distributions whose versions a report lists (import name in brackets where it differs).
@@ -581,11 +582,30 @@ def _runs_stage(
             robot=robot,
             duration=settings.duration,
         )
-        # A digital controller (T > 0) is simulated as such: the run's scope says so.
-        scope = SIMULATED if res.summary.sample_period == 0 else dataclasses.replace(SIMULATED, time=TimeModel.SAMPLED)
+        scope = simulation_scope(res.summary.sample_period)
         out.append(Run(summary=res.summary, trace=trace_of(res, settings.trace_points), scope=scope))
         progress.advance()
     return tuple(out)
+
+
+def simulation_scope(sample_period: float) -> Scope:
+    """What a simulation with controller period ``sample_period`` covers.
+
+    A digital controller (T > 0, zero-order hold) is simulated as such, so its scope says
+    sampled; T = 0 is the continuous-time law (16). Both the single runs and the campaign
+    take their scope from here, from the period they actually ran at.
+
+    Parameters
+    ----------
+    sample_period : float
+        The controller period the runs used, s (0: continuous time).
+
+    Returns
+    -------
+    Scope
+        :data:`lyapforce.status.SIMULATED`, with ``time`` sampled when T > 0.
+    """
+    return SIMULATED if sample_period == 0 else dataclasses.replace(SIMULATED, time=TimeModel.SAMPLED)
 
 
 def _campaign_stage(problem: Problem, gains: Gains, rho: float | None, settings: JobSettings) -> CampaignResult | None:
@@ -984,7 +1004,7 @@ def job_document(job: JobResult) -> dict[str, Any]:
         campaign = {
             "summary": to_dict(c.summary),
             "peak_force": job.campaign_peak_force,
-            "scope": _scope_doc(SIMULATED),
+            "scope": _scope_doc(simulation_scope(c.sample_period)),
         }
     linearised = roa = None
     if b is not None:

@@ -371,6 +371,27 @@ def test_simulation_scope_names_the_digital_controller(job: JobResult):
         assert run.scope.time is (TimeModel.SAMPLED if T > 0 else TimeModel.CONTINUOUS)
 
 
+def test_campaign_scope_names_the_controller_it_ran(job: JobResult):
+    """report.json's campaign scope takes its time model from the campaign's own period, as the
+    single runs do: a campaign at T > 0 is a digital controller, never "continuous-time"."""
+    import dataclasses
+
+    from lyapforce.job import job_document
+    from lyapforce.status import TimeModel
+
+    c = job.campaign
+    assert c is not None and c.sample_period == job.problem.simulation.sample_period > 0
+    for period, time_model in ((c.sample_period, TimeModel.SAMPLED), (0.0, TimeModel.CONTINUOUS)):
+        doc = job_document(dataclasses.replace(job, campaign=dataclasses.replace(c, sample_period=period)))
+        scope = doc["campaign"]["scope"]
+        assert scope["time"] == time_model.value and time_model.meaning in scope["text"]
+        other = TimeModel.CONTINUOUS if time_model is TimeModel.SAMPLED else TimeModel.SAMPLED
+        assert other.meaning not in scope["text"]
+        assert scope["group"] == "simulation" and scope["covers_robot"] is False
+    # The runs and the campaign at the same period carry the same scope.
+    assert job_document(job)["campaign"]["scope"] == job_document(job)["simulations"][0]["scope"]
+
+
 def test_envelope_stage_holds_the_envelope_of_the_job_s_gains(job: JobResult):
     """Stage 8: the envelope of the designed gains; k_max_continuous is the Routh bound typed
     here from β s³ + k_D s² + (k_P + (1 + k_F) k) s + k_I k at β = λ_M; quick mode skips the
