@@ -782,8 +782,12 @@ def test_html_envelope_section_has_the_numbers_scope_summary_and_figure(envelope
     assert line in section
     for printed in _envelope_numbers(env):
         assert printed in section, f"{printed!r} missing from the envelope section"
-    for label in ("k_max_continuous", "k_max_sampled", "approach_speed_max"):
+    # Each number is labelled in words, not with its JSON key.
+    for label in ("largest stiffness, continuous loop", "largest stiffness, digital loop at T = 1 ms "
+                  "with a 100 Hz low-pass force filter", "largest approach speed without bounce"):
         assert label in section
+    for key in ("k_max_continuous", "k_max_sampled", "approach_speed_max"):
+        assert key not in section, f"the JSON key {key!r} is shown to the reader"
     # Its scope: linearised, frozen, isotropic B, confirmed by nonlinear point-mass simulation.
     assert "Scope: the loop (27) linearised at the equilibrium" in section
     assert "only B = βI, β in [λ_m, λ_M]" in section and "B and k constant in time" in section
@@ -819,6 +823,10 @@ def test_pdf_envelope_section_has_the_numbers_scope_summary_and_figure(envelope_
         assert printed in section, f"{printed!r} missing from the PDF's envelope section"
     assert "confirmed by nonlinear simulation of a point mass" in section and "both agree" in section
     assert "only B = βI, β in [λ_m, λ_M]" in section
+    for label in ("largest stiffness, continuous loop", "largest approach speed without bounce"):
+        assert label in section
+    for key in ("k_max_continuous", "k_max_sampled", "approach_speed_max"):
+        assert key not in section, f"the JSON key {key!r} is shown to the reader"
     assert "Peak normal force (left) and overshoot ratio" in section  # the figure's caption
     assert re.search(r"Figure \d+: Peak normal force \(left\)", section)  # typeset as a figure
     # The figure typst embeds is the envelope's SVG, the one the HTML inlines.

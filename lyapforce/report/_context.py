@@ -303,17 +303,21 @@ def _envelope(job: JobResult) -> dict[str, Any] | None:
         speed = fmt(a.speed_max)
     mf = "" if a.max_force is None else f" and peak force ≤ design.max_force = {fmt(a.max_force)} N"
     period = "continuous" if T <= 0 else f"T = {fmt(T * 1e3)} ms"
+    # Labels in words: the JSON keys (k_max_continuous, k_max_sampled, approach_speed_max) are
+    # for programs, not for a reader of the report.
     numbers = [
         {"id": "envelope-k-continuous",
-         "label": "k_max_continuous: largest stiffness for which the linearised continuous loop is "
-         "stable, Routh–Hurwitz in closed form, worst at β = λ_M (N/m)", "value": continuous},
+         "label": "largest stiffness, continuous loop: the largest k for which the linearised "
+         "continuous-time loop is stable, Routh–Hurwitz in closed form, worst at β = λ_M (N/m)",
+         "value": continuous},
         {"id": "envelope-k-sampled",
-         "label": f"k_max_sampled: the same for the digital loop at {period} with {sensor_text(env.sensor)} "
-         "(exact zero-order hold; scan and bisection) (N/m)", "value": sampled},
+         "label": f"largest stiffness, digital loop at {period} with {sensor_text(env.sensor)}: the same "
+         "for the sampled loop (exact zero-order hold; scan and bisection) (N/m)", "value": sampled},
         {"id": "envelope-speed",
-         "label": f"approach_speed_max: largest set-point approach speed with no loss of contact after "
-         f"the impact{mf}, worst over k in [{fmt(env.stiffness_range[0])}, {fmt(env.stiffness_range[1])}] "
-         f"N/m and β in [{fmt(env.lambda_min)}, {fmt(env.lambda_max)}] kg, {a.integral} integral (m/s)",
+         "label": f"largest approach speed without bounce: the fastest set-point approach with no loss "
+         f"of contact after the impact{mf}, worst over k in [{fmt(env.stiffness_range[0])}, "
+         f"{fmt(env.stiffness_range[1])}] N/m and β in [{fmt(env.lambda_min)}, {fmt(env.lambda_max)}] kg, "
+         f"{a.integral} integral (m/s)",
          "value": speed},
     ]
     checks = [
@@ -327,8 +331,8 @@ def _envelope(job: JobResult) -> dict[str, Any] | None:
         f"exact response of the linearised normal loop at β = λ_M = {fmt(env.lambda_max)} kg "
         f"({a.integral} integral), against the surface stiffness (log axis, foam to steel) and the "
         "set-point approach speed. Hatched: loses contact; blank: the digital loop is unstable; "
-        "dotted: the problem's [k_min, k_max]; vertical line: k_max_sampled; horizontal line: "
-        "approach_speed_max."
+        "dotted: the problem's [k_min, k_max]; vertical line: the largest stiffness of the digital "
+        "loop; horizontal line: the largest approach speed without bounce."
     )
     return {
         "summary": env.summary(),
