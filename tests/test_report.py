@@ -835,6 +835,52 @@ def test_pdf_envelope_section_has_the_numbers_scope_summary_and_figure(envelope_
     assert "envelope" in [f["id"] for f in json.loads(inputs["data"])["figures"]]
 
 
+def _longest_one_word_run(lines: list[str]) -> int:
+    """The most consecutive lines that hold a single word (a column squeezed to one word a line)."""
+    best = run = 0
+    for line in lines:
+        run = run + 1 if len(line.split()) == 1 else 0
+        best = max(best, run)
+    return best
+
+
+def _lines_spanned(text: str, sentence: str, limit: int = 80) -> int | None:
+    """The fewest consecutive lines of ``text`` whose joined words hold ``sentence`` (None: none)."""
+    lines = text.splitlines()
+    best = None
+    for i in range(len(lines)):
+        for j in range(i + 1, min(i + limit, len(lines)) + 1):
+            if sentence in re.sub(r"([/-]) ", r"\1", re.sub(r"\s+", " ", " ".join(lines[i:j]))):
+                best = j - i if best is None else min(best, j - i)
+                break
+    return best
+
+
+def test_pdf_label_value_tables_give_long_text_a_wide_column(envelope_job):
+    """The summary's, the beyond-the-paper and the envelope's label/value tables wrap long labels
+    and values in columns of sensible width: a long value is never set one word a line (as an
+    `auto` label column with long labels once squeezed it). Lines come from pypdf's extraction,
+    one per typeset line."""
+    job, figures = envelope_job
+    text = _pdf_text(render_pdf(job, figures=figures))
+    sections = {
+        "summary": text[text.index("(a) The theorem"):text.index("(c) What the simulations showed")],
+        "beyond": text[text.index("Beyond the paper"):text.rindex("Envelope\nConditions")],
+        "envelope": text[text.rindex("Envelope\nConditions"):text.rindex("Versions and reproduction")],
+    }
+    for name, section in sections.items():
+        lines = section.splitlines()
+        # Before the fix: runs of 26, 13 and 12 one-word lines; a formula or a short value
+        # alone on its line gives 1 or 2.
+        assert _longest_one_word_run(lines) <= 3, f"{name}: a column set one word a line"
+        single = sum(len(line.split()) == 1 for line in lines)
+        assert single <= 0.15 * len(lines), f"{name}: {single} of {len(lines)} lines hold one word"
+    # The envelope's one-line verdict (23 words), a value in summary (b): a few lines, not 26.
+    line = job.envelope.summary()
+    assert len(line.split()) > 15
+    assert _lines_spanned(sections["summary"], line) <= 3
+
+
 def test_report_without_envelope_says_so(job: JobResult):
     assert job.envelope is None
     html = _flat_html_text(render_html(job))

@@ -30,7 +30,9 @@
 #set par(justify: true)
 #set heading(numbering: "1.")
 #show heading.where(level: 1): it => block(above: 1.4em, below: 0.8em)[#text(13pt, it)]
-#show table: set text(8.5pt)
+// Text size in tables (kv measures its cells at this size).
+#let table-size = 8.5pt
+#show table: set text(table-size)
 #show table: set par(justify: false)
 #show raw: set text(8pt)
 #set table(stroke: (x, y) => (bottom: 0.4pt + luma(190)), inset: (x: 4pt, y: 3pt))
@@ -45,10 +47,24 @@
   align: (center + horizon, right + horizon),
   body, if num == "" [] else [(#num)],
 )
-#let kv(rows) = table(
-  columns: (auto, 1fr),
-  ..rows.map(r => (strong(r.label), r.value)).flatten(),
-)
+// A label/value table. Both columns keep their natural width when the two fit on the line;
+// otherwise the label column gets at most 40 % of the line (less when the values need more)
+// and the values the rest, so a long label or value wraps in a wide column instead of being
+// squeezed to one word a line (an `auto` label column takes as much as it wants).
+#let kv-inset = 4pt
+#let kv(rows) = layout(size => {
+  let labels = rows.map(r => strong(r.label))
+  let natural(cells) = cells.fold(0pt, (w, c) => calc.max(w, measure(text(table-size, c)).width))
+  let wl = natural(labels) + 2 * kv-inset
+  let wv = natural(rows.map(r => r.value)) + 2 * kv-inset
+  let label-width = if wl + wv <= size.width { wl } else {
+    calc.max(calc.min(wl, 0.4 * size.width), size.width - wv)
+  }
+  table(
+    columns: (label-width, 1fr),
+    ..labels.zip(rows.map(r => r.value)).flatten(),
+  )
+})
 #let verdict-box(ok, body) = block(
   width: 100%, inset: 7pt,
   fill: if ok { rgb("#eef7ef") } else { rgb("#fbeeee") },
