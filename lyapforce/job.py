@@ -45,6 +45,7 @@ report's wording lives in :mod:`lyapforce.report.wording`.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -327,7 +328,9 @@ class JobResult:
         Stage 8: the envelope of the gains (:class:`lyapforce.envelope.Envelope`); None when it
         could not be computed (``notes`` says why).
     timings : tuple of (str, float)
-        Wall time of each stage, s.
+        Wall time of each stage, s (the bounds and design stages of a design handed in to
+        :func:`run_job` say so in their names, with the time spent on them before the job when
+        the caller gave it).
     notes : tuple of str
         Warnings raised along the way (solver inaccurate, a stage skipped, ...).
     settings : JobSettings, optional
@@ -459,6 +462,32 @@ def _timed(timings: list[tuple[str, float]], name: str, fn: Callable[[], T]) -> 
     t0 = time.perf_counter()
     out = fn()
     timings.append((name, time.perf_counter() - t0))
+    return out
+
+
+#: Timing-row labels of the stages a caller computed before the job and handed in.
+HANDED_IN_TIMED = "{stage} (computed before the job, handed in)"
+HANDED_IN_UNTIMED = "{stage} (handed in, reused: the time of computing it is not known)"
+
+
+def _handed_in_timings(
+    timings: list[tuple[str, float]], seconds: tuple[float, float] | None
+) -> list[tuple[str, float]]:
+    """The timing rows when the bounds and design were handed in (``run_job(designed=...)``).
+
+    The job only reuses them (microseconds): with the caller's ``seconds`` (bounds, design)
+    each row holds the time spent before the job plus the reuse, labelled as computed before
+    the job; without them the row says the computing time is not known.
+    """
+    before = dict(zip(("bounds", "design"), seconds, strict=True)) if seconds is not None else {}
+    out = []
+    for stage, t in timings:
+        if stage in ("bounds", "design"):
+            if stage in before:
+                stage, t = HANDED_IN_TIMED.format(stage=stage), before[stage] + t
+            else:
+                stage = HANDED_IN_UNTIMED.format(stage=stage)
+        out.append((stage, t))
     return out
 
 
@@ -835,6 +864,7 @@ def run_job(
     source: str | None = None,
     command: str | None = None,
     designed: Design | None = None,
+    designed_seconds: tuple[float, float] | None = None,
 ) -> JobResult:
     """Run the main job on a problem and return everything its report shows.
 
@@ -857,6 +887,12 @@ def run_job(
         (:func:`lyapforce.workflow.design`, as ``lyapforce tune --report`` does); default:
         obtained here by the same workflow, so the job's gains are those ``lyapforce tune``
         prints.
+    designed_seconds : tuple of (float, float), optional
+        Wall time the caller spent obtaining ``designed``: (bounds, design), s. The timing rows
+        of the bounds and design stages then hold these times (the job only reuses the
+        results), labelled as computed before the job; without it they are labelled as handed
+        in, their time not known, so the report never passes the reuse's microseconds off as
+        the computation's time.
 
     Returns
     -------
@@ -874,6 +910,13 @@ def run_job(
         command = default_command(source)
     if source is None:
         source = f"problem {problem.name!r} (built in Python)"
+    if designed_seconds is not None:
+        if designed is None:
+            raise SpecError("designed_seconds", "is the time spent on a design handed in: pass designed too.")
+        if len(designed_seconds) != 2 or not all(math.isfinite(t) and t >= 0 for t in designed_seconds):
+            raise SpecError(
+                "designed_seconds", f"must be (bounds, design) seconds, each >= 0; got {designed_seconds!r}."
+            )
     notes: list[str] = []
     timings: list[tuple[str, float]] = []
     with progress_bar(len(STAGES) + 2, "main job: bounds", show=show_progress) as bar:
@@ -922,6 +965,8 @@ def run_job(
         bar.stage("main job: envelope (stiffness and approach-speed limits)")
         envelope = _timed(timings, "envelope", lambda: _envelope_stage(problem, made, settings, notes))
         bar.advance()
+    if designed is not None:
+        timings = _handed_in_timings(timings, designed_seconds)
     return JobResult(
         problem=problem,
         source=source,

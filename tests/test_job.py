@@ -440,3 +440,96 @@ def test_envelope_that_cannot_be_computed_is_none_with_a_note(job: JobResult, mo
     assert "simulation.start_offset" in notes[0]
     bare = jobmod.dataclasses.replace(job, envelope=None)
     assert jobmod.job_document(bare)["envelope"] is None
+
+
+def _only_the_design_stages(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Skip the job's simulations, campaign, region, beyond and envelope (the timing of the
+    bounds and design stages does not depend on them; the test stays fast)."""
+    import lyapforce.job as job_module
+
+    monkeypatch.setattr(job_module, "_runs_stage", lambda *a, **k: ())
+    for name in ("_campaign_stage", "_region_stage", "_beyond_stage", "_envelope_stage"):
+        monkeypatch.setattr(job_module, name, lambda *a, **k: None)
+
+
+def test_timings_of_a_design_handed_in_are_its_real_time(monkeypatch: pytest.MonkeyPatch):
+    """A design handed in (as `tune --report` does) was computed before the job: its timing rows
+    hold the time measured around that computation, labelled so, never the job's reuse of it
+    (microseconds for what took seconds); without the times they say the time is not known."""
+    import time
+
+    from lyapforce.job import HANDED_IN_TIMED, HANDED_IN_UNTIMED
+    from lyapforce.report._context import build_context
+    from lyapforce.workflow import design, problem_bounds
+
+    _only_the_design_stages(monkeypatch)
+    problem = load_problem(POINT_MASS)
+    t0 = time.perf_counter()
+    pb = problem_bounds(problem, show_progress=False)
+    t1 = time.perf_counter()
+    made = design(problem, bounds=pb, show_progress=False)
+    t2 = time.perf_counter()
+    job = run_job(problem, show_progress=False, quick=True, designed=made, designed_seconds=(t1 - t0, t2 - t1))
+    rows = dict(job.timings)
+    bounds_row, design_row = (HANDED_IN_TIMED.format(stage=s) for s in ("bounds", "design"))
+    assert "bounds" not in rows and "design" not in rows
+    assert rows[bounds_row] >= t1 - t0 and rows[design_row] >= t2 - t1
+    assert rows[bounds_row] + rows[design_row] >= t2 - t0 > 1e-3  # seconds, not the reuse's µs
+    stages = [t["stage"] for t in build_context(job)["timings"]]
+    assert bounds_row in stages and design_row in stages
+
+    untimed = dict(run_job(problem, show_progress=False, quick=True, designed=made).timings)
+    assert HANDED_IN_UNTIMED.format(stage="bounds") in untimed
+    assert HANDED_IN_UNTIMED.format(stage="design") in untimed
+    assert "bounds" not in untimed and "design" not in untimed
+    # A job that designs itself times its own stages under their plain names.
+    own = dict(run_job(problem, show_progress=False, quick=True).timings)
+    assert "bounds" in own and "design" in own and own["design"] > 1e-3
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [({"designed_seconds": (1.0, 2.0)}, "pass designed too"), ({"designed_seconds": (1.0, -2.0)}, "each >= 0")],
+    ids=["no-design", "negative"],
+)
+def test_designed_seconds_that_make_no_sense_are_refused(kwargs, message, monkeypatch):
+    from lyapforce.errors import SpecError
+    from lyapforce.workflow import design
+
+    problem = load_problem(POINT_MASS)
+    if message != "pass designed too":
+        kwargs = {**kwargs, "designed": design(problem, show_progress=False)}
+    with pytest.raises(SpecError, match=message):
+        run_job(problem, show_progress=False, quick=True, **kwargs)
+
+
+def test_tune_report_timing_table_holds_tune_s_own_time(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    """`lyapforce tune --report`: the report's design row is the time tune spent designing
+    (measured here around tune's call of the workflow), not the job's microseconds of reuse."""
+    import re
+    import time
+
+    from typer.testing import CliRunner
+
+    import lyapforce.cli.tune as tune_cli
+    from lyapforce.cli import app
+    from lyapforce.job import HANDED_IN_TIMED
+
+    _only_the_design_stages(monkeypatch)
+    elapsed: list[float] = []
+    real_design = tune_cli.design
+
+    def timed_design(*args, **kwargs):
+        t0 = time.perf_counter()
+        out = real_design(*args, **kwargs)
+        elapsed.append(time.perf_counter() - t0)
+        return out
+
+    monkeypatch.setattr(tune_cli, "design", timed_design)
+    result = CliRunner().invoke(app, ["tune", str(POINT_MASS), "--report", str(tmp_path / "rep"), "-q"])
+    assert result.exit_code == 0, result.output
+    html = (tmp_path / "rep" / "report.html").read_text(encoding="utf-8")
+    row = re.search(re.escape(HANDED_IN_TIMED.format(stage="design")) + r'</td><td class="num">([0-9.]+)<', html)
+    assert row is not None, "the design's timing row is missing or not labelled as computed by tune"
+    # The report prints 3 significant digits (at most 0.5 % off): allow 1 %.
+    assert len(elapsed) == 1 and float(row.group(1)) >= 0.99 * elapsed[0] > 1e-3

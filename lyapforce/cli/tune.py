@@ -8,6 +8,7 @@ with the controller's sample period as a constraint), which returns a
 
 from __future__ import annotations
 
+import time
 import warnings
 from dataclasses import replace
 from pathlib import Path
@@ -204,17 +205,20 @@ def tune_command(
         if not quiet:
             typer.echo("note: the problem's [gains] are not used by tune; it designs new ones.", err=True)
     show = False if quiet else None
+    t0 = time.perf_counter()
     pb = problem_bounds(problem, show_progress=show)
+    t1 = time.perf_counter()
     with stage("tune: design, ρ search (semidefinite programs)", quiet), warnings.catch_warnings():
         if not as_json:  # the text states it, with its notes: one warning, not two
             warnings.simplefilter("ignore", SolverInaccurateWarning)
         run = design(problem, bounds=pb, solver=solver, sample_period=not continuous)
+    seconds = (t1 - t0, time.perf_counter() - t1)  # the report's timing table shows them
     if as_json:
         emit_json(tune_json(run))
     else:
         typer.echo(render_tune(run, guaranteed_region(run)))
     if report is not None:
-        files = write_tune_report(run, report, problem_file=problem_file, quiet=quiet)
+        files = write_tune_report(run, report, problem_file=problem_file, quiet=quiet, seconds=seconds)
         # With --json, stdout holds only the JSON document: the paths go to stderr.
         typer.echo(
             f"report written to {files.html}, {files.pdf} and {Path(report) / REPORT_JSON}", err=as_json
@@ -318,7 +322,8 @@ def write_job_folder(job, out_dir: Path) -> list[Path]:  # noqa: ANN001 - JobRes
 
 
 def write_tune_report(
-    run: Design, out_dir: Path, *, problem_file: Path | None = None, quiet: bool = False, quick: bool = False
+    run: Design, out_dir: Path, *, problem_file: Path | None = None, quiet: bool = False, quick: bool = False,
+    seconds: tuple[float, float] | None = None,
 ):
     """The main job on ``run``'s problem, reusing its bounds and design, written to ``out_dir``.
 
@@ -336,6 +341,9 @@ def write_tune_report(
         No progress bar.
     quick : bool
         The job's quick mode (short simulations; previews and tests).
+    seconds : tuple of (float, float), optional
+        Wall time tune spent on the bounds and on the design, s, for the report's timing table
+        (:func:`lyapforce.job.run_job`'s ``designed_seconds``).
 
     Returns
     -------
@@ -347,7 +355,7 @@ def write_tune_report(
     command = "lyapforce tune" + ("" if problem_file is None else f" {problem_file}") + f" --report {out_dir}"
     job = run_job(
         run.problem, show_progress=False if quiet else None, quick=quick, source=source, command=command,
-        designed=run,
+        designed=run, designed_seconds=seconds,
     )
     from ..report import ReportFiles
 
