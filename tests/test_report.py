@@ -782,8 +782,12 @@ def test_html_envelope_section_has_the_numbers_scope_summary_and_figure(envelope
     assert line in section
     for printed in _envelope_numbers(env):
         assert printed in section, f"{printed!r} missing from the envelope section"
-    for label in ("k_max_continuous", "k_max_sampled", "approach_speed_max"):
+    # Each number is labelled in words, not with its JSON key.
+    for label in ("largest stiffness, continuous loop", "largest stiffness, digital loop at T = 1 ms "
+                  "with a 100 Hz low-pass force filter", "largest approach speed without bounce"):
         assert label in section
+    for key in ("k_max_continuous", "k_max_sampled", "approach_speed_max"):
+        assert key not in section, f"the JSON key {key!r} is shown to the reader"
     # Its scope: linearised, frozen, isotropic B, confirmed by nonlinear point-mass simulation.
     assert "Scope: the loop (27) linearised at the equilibrium" in section
     assert "only B = βI, β in [λ_m, λ_M]" in section and "B and k constant in time" in section
@@ -819,12 +823,62 @@ def test_pdf_envelope_section_has_the_numbers_scope_summary_and_figure(envelope_
         assert printed in section, f"{printed!r} missing from the PDF's envelope section"
     assert "confirmed by nonlinear simulation of a point mass" in section and "both agree" in section
     assert "only B = βI, β in [λ_m, λ_M]" in section
+    for label in ("largest stiffness, continuous loop", "largest approach speed without bounce"):
+        assert label in section
+    for key in ("k_max_continuous", "k_max_sampled", "approach_speed_max"):
+        assert key not in section, f"the JSON key {key!r} is shown to the reader"
     assert "Peak normal force (left) and overshoot ratio" in section  # the figure's caption
     assert re.search(r"Figure \d+: Peak normal force \(left\)", section)  # typeset as a figure
     # The figure typst embeds is the envelope's SVG, the one the HTML inlines.
     inputs = typst_inputs(job, figures)
     assert inputs["fig_envelope"] == next(f["svg"] for f in figures if f["id"] == "envelope")
     assert "envelope" in [f["id"] for f in json.loads(inputs["data"])["figures"]]
+
+
+def _longest_one_word_run(lines: list[str]) -> int:
+    """The most consecutive lines that hold a single word (a column squeezed to one word a line)."""
+    best = run = 0
+    for line in lines:
+        run = run + 1 if len(line.split()) == 1 else 0
+        best = max(best, run)
+    return best
+
+
+def _lines_spanned(text: str, sentence: str, limit: int = 80) -> int | None:
+    """The fewest consecutive lines of ``text`` whose joined words hold ``sentence`` (None: none)."""
+    lines = text.splitlines()
+    best = None
+    for i in range(len(lines)):
+        for j in range(i + 1, min(i + limit, len(lines)) + 1):
+            if sentence in re.sub(r"([/-]) ", r"\1", re.sub(r"\s+", " ", " ".join(lines[i:j]))):
+                best = j - i if best is None else min(best, j - i)
+                break
+    return best
+
+
+def test_pdf_label_value_tables_give_long_text_a_wide_column(envelope_job):
+    """The summary's, the beyond-the-paper and the envelope's label/value tables wrap long labels
+    and values in columns of sensible width: a long value is never set one word a line (as an
+    `auto` label column with long labels once squeezed it). Lines come from pypdf's extraction,
+    one per typeset line."""
+    job, figures = envelope_job
+    text = _pdf_text(render_pdf(job, figures=figures))
+    sections = {
+        "summary": text[text.index("(a) The theorem"):text.index("(c) What the simulations showed")],
+        "beyond": text[text.index("Beyond the paper"):text.rindex("Envelope\nConditions")],
+        "envelope": text[text.rindex("Envelope\nConditions"):text.rindex("Versions and reproduction")],
+    }
+    for name, section in sections.items():
+        lines = section.splitlines()
+        # Before the fix: runs of 26, 13 and 12 one-word lines; a formula or a short value
+        # alone on its line gives 1 or 2.
+        assert _longest_one_word_run(lines) <= 3, f"{name}: a column set one word a line"
+        single = sum(len(line.split()) == 1 for line in lines)
+        assert single <= 0.15 * len(lines), f"{name}: {single} of {len(lines)} lines hold one word"
+    # The envelope's one-line verdict (23 words), a value in summary (b): a few lines, not 26.
+    line = job.envelope.summary()
+    assert len(line.split()) > 15
+    assert _lines_spanned(sections["summary"], line) <= 3
 
 
 def test_report_without_envelope_says_so(job: JobResult):
