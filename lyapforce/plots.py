@@ -576,10 +576,10 @@ def plot_envelope(env: Any, path: str | Path | None = None) -> Figure:
         ax.axvline(hi, color="w", lw=0.8, ls=":")
         ks = env.k_max_sampled.k_max
         if ks:
-            ax.axvline(ks, color="C3", lw=1.2, label=f"k_max sampled {ks:.3g} N/m")
+            ax.axvline(ks, color="C3", lw=1.2, label=f"largest stiffness, digital loop: {ks:.3g} N/m")
         v = env.approach.speed_max
         if v is not None:
-            ax.axhline(v, color="C1", lw=1.2, label=f"approach speed max {v:.3g} m/s")
+            ax.axhline(v, color="C1", lw=1.2, label=f"largest approach speed without bounce: {v:.3g} m/s")
         if ks or v is not None:
             ax.legend(loc="lower left", fontsize="x-small")
     axes[0].set_ylabel("set-point approach speed, m/s")
