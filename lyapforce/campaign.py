@@ -560,7 +560,7 @@ def run_campaign(
     SpecError
         For bad settings.
     SimulationError
-        If the Dask cluster cannot be started or reached.
+        If the Dask cluster cannot be started or reached, or the scheduler given has no workers.
     """
     if scenario not in SCENARIOS:
         raise SpecError("scenario", f"unknown scenario {scenario!r}; choose one of {', '.join(SCENARIOS)}.")
@@ -711,7 +711,14 @@ def _run_dask(
 
         client = session.client
         used = len(client.scheduler_info().get("workers", {}))
-        pf, gf = client.scatter([problem, gains], broadcast=True)
+        if used == 0 and scheduler is not None:
+            raise _no_workers(session.label)
+        try:
+            pf, gf = client.scatter([problem, gains], broadcast=True)
+        except (TimeoutError, ValueError) as exc:  # the workers left between the two calls
+            if "No valid workers" not in str(exc) or scheduler is None:
+                raise
+            raise _no_workers(session.label) from None
         allowed = large_work_allowed()
         # A bounded window of tasks in flight: memory stays flat however many runs are asked
         # for, and an interrupt has little to cancel.
@@ -732,6 +739,15 @@ def _run_dask(
             if nxt is not None:
                 queue.add(submit(nxt))
     return session.label, used
+
+
+def _no_workers(address: str) -> SimulationError:
+    """The error for a scheduler that answers but has no worker to run on."""
+    return SimulationError(
+        f"the Dask scheduler at {address} has no workers, so no run can start. Start at least one "
+        f"with `dask worker {address}` (on this or another machine) and run the campaign again, "
+        "or omit --scheduler for a LocalCluster."
+    )
 
 
 def _run_sample_task(allowed: bool, *args: Any, **kwargs: Any) -> CampaignRun:

@@ -182,3 +182,65 @@ def test_campaign_on_a_given_scheduler():
                            duration=3.0, show_progress=False)
     assert res.scheduler == cluster.scheduler_address and res.workers == 1
     assert res.summary.runs == 2 and res.summary.success_rate == 1.0
+
+
+# --------------------------------------------------------------------------- a scheduler without workers
+class _FakeClient:
+    def __init__(self, workers: dict, scatter_error: Exception | None = None) -> None:
+        self._workers, self._error = workers, scatter_error
+
+    def scheduler_info(self) -> dict:
+        return {"workers": self._workers}
+
+    def scatter(self, *_a, **_k):
+        raise self._error or AssertionError("scatter should not be reached")
+
+
+def _fake_session(client: _FakeClient):
+    class FakeSession:
+        def __init__(self, scheduler, workers, *, connect_timeout=10.0):
+            self.label, self.client, self.futures = str(scheduler), client, []
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return None
+
+    return FakeSession
+
+
+@pytest.mark.parametrize(
+    "client",
+    [_FakeClient({}), _FakeClient({"tcp://w": {}}, TimeoutError("No valid workers found"))],
+    ids=["none-at-start", "gone-at-scatter"],
+)
+def test_scheduler_without_workers_says_so_and_how_to_start_one(monkeypatch, client):
+    """Faked where Dask reports it: no workers listed, or the scatter finding none (Dask's
+    TimeoutError is an OSError, which the CLI printed as ``cannot access: No valid workers found.``)."""
+    import lyapforce.campaign as campaign
+    from lyapforce.errors import SimulationError
+
+    monkeypatch.setattr(campaign, "DaskSession", _fake_session(client))
+    address = "tcp://10.0.0.1:8786"
+    with pytest.raises(SimulationError, match="has no workers") as info:
+        run_campaign(default_problem(), GAINS, runs=1, scheduler=address, show_progress=False)
+    assert f"`dask worker {address}`" in str(info.value)
+    assert "No valid workers found" not in str(info.value)
+
+
+def test_a_real_scheduler_without_workers_from_the_cli():
+    """A scheduler started in this process with no workers (about 1-2 s), through the CLI."""
+    from dask.distributed import LocalCluster
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    point = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples" / "point_mass.toml"
+    with LocalCluster(n_workers=0, processes=False, protocol="tcp", dashboard_address=":0",
+                      silence_logs=50) as cluster:
+        address = cluster.scheduler_address
+        res = CliRunner().invoke(app, ["campaign", str(point), "--scheduler", address, "--runs", "1", "-q"])
+    assert res.exit_code == 2, res.output
+    assert "has no workers" in res.output and f"dask worker {address}" in res.output
+    assert "cannot access" not in res.output
