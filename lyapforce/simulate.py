@@ -208,7 +208,7 @@ class SimulationMetrics:
     diverged : bool
         Whether the run was stopped because it diverged.
     divergence_reason : str or None
-        Why ("non-finite state", "left the ... ball around x_inf", "end-effector speed ...").
+        Why ("non-finite state", "left the ... ball around x∞", "end-effector speed ...").
     divergence_time : float or None
         When, s.
     converged : bool
@@ -880,7 +880,7 @@ def _divergence(x: Array, xdot: Array, x_inf: Array) -> str:
     if not (math.isfinite(d2) and math.isfinite(v2)):
         return "non-finite state"
     if d2 >= tol.DIVERGENCE_DISTANCE**2:
-        return f"left the {tol.DIVERGENCE_DISTANCE:g} m ball around x_inf"
+        return f"left the {tol.DIVERGENCE_DISTANCE:g} m ball around x∞"
     return f"end-effector speed above {tol.DIVERGENCE_SPEED:g} m/s"
 
 

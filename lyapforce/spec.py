@@ -1131,8 +1131,8 @@ def load_problem(path: str | Path) -> Problem:
     Parameters
     ----------
     path : str or Path
-        The file: UTF-8 TOML of at most :data:`MAX_FILE_BYTES` bytes. It is parsed with
-        :mod:`tomllib`; nothing in it is executed.
+        The file: UTF-8 TOML of at most :data:`MAX_FILE_BYTES` bytes (a leading byte-order
+        mark is accepted). It is parsed with :mod:`tomllib`; nothing in it is executed.
 
     Returns
     -------
@@ -1141,11 +1141,14 @@ def load_problem(path: str | Path) -> Problem:
     Raises
     ------
     SpecError
-        If the file is missing or unreadable, too large, not UTF-8, not valid TOML, or
-        holds an invalid problem. The message names the field and the file.
+        If the file is missing, a directory or unreadable, too large, not UTF-8, not valid
+        TOML, or holds an invalid problem. The message names the field and the file.
     """
     p = Path(path)
     where = f"{str(p)!r}"
+    if p.is_dir():
+        raise SpecError("problem", f"{where} is a directory, not a file; give the path of a TOML "
+                                   "problem file.")
     if not p.is_file():
         raise SpecError("problem", f"file {where} not found; give the path of a TOML problem file.")
     try:
@@ -1157,7 +1160,8 @@ def load_problem(path: str | Path) -> Problem:
         raise SpecError("problem", f"{where} is larger than {MAX_FILE_BYTES} bytes; "
                                    "a problem file is a short TOML text (about 1 kB).")
     try:
-        text = raw.decode("utf-8")
+        # utf-8-sig: a leading byte-order mark (some Windows editors write one) is dropped
+        text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         line = raw[: exc.start].count(b"\n") + 1
         raise SpecError("problem", f"{where} is not UTF-8 text (byte {exc.start} on line {line}); "

@@ -279,6 +279,37 @@ ContactThresholdOpt = Annotated[
     float | None, typer.Option("--contact-threshold", help="Force threshold of in_contact, N (default f_d/10).")
 ]
 
+#: The command-line flag of each [controller] field (simulate, envelope).
+CONTROLLER_FLAGS = {
+    "integral": "--integral", "integral_limit": "--integral-limit",
+    "contact_threshold": "--contact-threshold", "approach_speed_limit": "--approach-speed-limit",
+}
+
+
+def controller_flag_error(exc: SpecError, given: dict[str, Any]) -> SpecError:
+    """A ``[controller]`` error named by the flag it came from when the value came from one.
+
+    Parameters
+    ----------
+    exc : SpecError
+        The error of :class:`~lyapforce.spec.ControllerSpec` (``field`` ``controller.NAME``).
+    given : dict
+        The fields given on the command line (name to value).
+
+    Returns
+    -------
+    SpecError
+        ``exc`` itself when the offending value came from the problem file.
+    """
+    name = exc.field.removeprefix("controller.")
+    if name in given and name in CONTROLLER_FLAGS:
+        return SpecError(CONTROLLER_FLAGS[name], exc.message)
+    if name == "integral_limit" and given.get("integral") == "clamped":
+        return SpecError("--integral", "clamped needs a limit: give --integral-limit (> 0, in N s), or "
+                                       "controller.integral_limit in the problem file.")
+    return exc
+
+
 #: Each gain's key, printed name and unit.
 GAIN_TEXT = (("kp", "k_P", "N/m"), ("kd", "k_D", "N·s/m"), ("kf", "k_F", ""), ("ki", "k_I", "1/s"))
 

@@ -24,6 +24,7 @@ from ._common import (
     Overrides,
     ProblemArg,
     QuietFlag,
+    controller_flag_error,
     design_gains_text,
     design_json,
     emit_json,
@@ -64,6 +65,7 @@ def controller_overrides(
     -------
     Problem
     """
+    from ..errors import SpecError
     from ..spec import ControllerSpec
 
     c = problem.controller
@@ -76,7 +78,10 @@ def controller_overrides(
         return problem
     base = {f: getattr(c, f) for f in ("integral", "integral_limit", "contact_threshold",
                                         "approach_speed_limit")}
-    return replace(problem, controller=ControllerSpec(**{**base, **given}))
+    try:
+        return replace(problem, controller=ControllerSpec(**{**base, **given}))
+    except SpecError as exc:  # name the flag when the value came from one
+        raise controller_flag_error(exc, given) from None
 
 
 def resolve_gains(problem: Problem, flags: Overrides, *, show_progress: bool | None = None) -> Design:
