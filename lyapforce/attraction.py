@@ -214,6 +214,9 @@ class RegionOfAttraction:
         λ_m, λ_M, kg.
     phi : float
         Φ, kg.
+    rest_value : float
+        ``V̄(0, 0)``, the largest V at zero error and zero velocity over ``stiffness_grid``:
+        the integral state's share ``(k/2) ρ k_I σ²``, J (0 when σ = 0).
     """
 
     rho: float
@@ -228,6 +231,18 @@ class RegionOfAttraction:
     stiffness_grid: tuple[float, ...]
     lambda_range: tuple[float | None, float]
     phi: float
+    rest_value: float = 0.0
+
+    @property
+    def empty(self) -> bool:
+        """Whether no initial condition is guaranteed: ``V̄(0, 0) >= c*``.
+
+        The initial integral state σ alone (the force integral of (16) starting at zero) then
+        puts even ``e(0) = 0, ẋ(0) = 0`` outside the largest level set inside the error ball
+        (every ``guaranteed_*`` field is 0). ``c*`` grows as ``e_max²``; a controller whose
+        integrator is preset to its equilibrium value (σ = 0) never has an empty region.
+        """
+        return self.rest_value >= self.level
 
 
 def _largest_error(
@@ -349,10 +364,11 @@ def region_of_attraction(
     a0 = _largest_error(gains, bounds, ks, sig, r_best, c, 0.0)
     a0t = _largest_error(gains, bounds, ks, sig, r_best, c, 0.0, tangential=True)
     # V̄(0, b) = ½ λ_M b² + V̄(0, 0): the largest speed at e(0) = 0 for every k
-    b_max = np.inf
+    b_max, rest = np.inf, 0.0
     for k, s in zip(ks, sig, strict=True):
         w0, w1 = worst_case_value(gains, bounds, k, r_best, 0.0, np.array([0.0, 1.0]), s)
         b_max = min(b_max, float(np.sqrt(max(c - w0, 0.0) / (w1 - w0))))
+        rest = max(rest, float(w0))
     speeds = np.linspace(0.0, b_max, max(int(n_curve), 2))
     curve = tuple(
         (float(b), _largest_error(gains, bounds, ks, sig, r_best, c, float(b))) for b in speeds
@@ -370,4 +386,5 @@ def region_of_attraction(
         stiffness_grid=tuple(float(k) for k in ks),
         lambda_range=(bounds.lambda_min, bounds.lambda_max),
         phi=float(bounds.phi),
+        rest_value=rest,
     )

@@ -255,11 +255,15 @@ def linearized_verdict_text(verdict: object, detail: str = "", *, plain: bool = 
 def guaranteed_region_text(region: object, *, plain: bool = False) -> str:
     """The initial conditions a region of attraction guarantees, in one sentence.
 
+    An empty region (:attr:`lyapforce.attraction.RegionOfAttraction.empty`) is said to be
+    empty, with why and what to try, not printed as bounds of 0.
+
     Parameters
     ----------
     region : RegionOfAttraction
         :func:`lyapforce.attraction.region_of_attraction` (``guaranteed_error``,
-        ``guaranteed_error_tangential`` in m, ``guaranteed_speed`` in m/s).
+        ``guaranteed_error_tangential`` in m, ``guaranteed_speed`` in m/s, ``empty``,
+        ``rest_value`` and ``level`` in J).
     plain : bool
         The command line's number style, 6 digits (see :func:`fmt`); else the reports', 4.
 
@@ -269,6 +273,15 @@ def guaranteed_region_text(region: object, *, plain: bool = False) -> str:
     """
     r: Any = region
     sig = 6 if plain else 4
+    if r.empty:
+        return (
+            "empty: with the force integral starting at zero, the integral state alone gives "
+            f"V = {fmt(r.rest_value, sig, unit='J', plain=plain)} at zero error and zero velocity, "
+            "at or above the largest level set of V inside the error ball "
+            f"(c* = {fmt(r.level, sig, unit='J', plain=plain)}, growing as e_max²), so no initial "
+            "condition is guaranteed. Try a larger e_max (workspace.e_max), with the bounds taken "
+            "over a box that contains the larger ball."
+        )
     return (
         f"‖e(0)‖ ≤ {fmt(r.guaranteed_error, sig, unit='m', plain=plain)} at rest (in the plane ≤ "
         f"{fmt(r.guaranteed_error_tangential, sig, unit='m', plain=plain)}), ‖ẋ(0)‖ ≤ "

@@ -219,3 +219,37 @@ def test_bad_input_raises_spec_error(kwargs, match):
     stiffness, e_max = args.pop("stiffness"), args.pop("e_max")
     with pytest.raises(SpecError, match=match):
         A.region_of_attraction(GAINS, BOUNDS, stiffness, e_max, **args)
+
+
+@pytest.mark.parametrize("side", [-1, 1], ids=["just-below", "just-above"])
+def test_the_region_is_empty_exactly_when_the_integral_state_alone_exceeds_the_level(side):
+    """V̄(0, 0) = (k/2) ρ k_I σ² (module docstring, typed here independently of the module) against
+    c* at a fixed ρ: σ a relative 1e-3 either side of the σ where the two meet. Below, the region
+    has positive extent and reads as bounds; above, it is ``empty`` (every extent 0) and its text
+    says so, why, and what to try, in both number styles."""
+    from lyapforce.format import guaranteed_region_text
+
+    win = A.rho_window(GAINS, BOUNDS)
+    rho = 0.5 * (win[0] + win[1])
+    c = A.level_set_bound(GAINS, BOUNDS, E_MAX, rho)
+    k_max = ENV.stiffness_max
+    sigma_crit = np.sqrt(2.0 * c / (k_max * rho * GAINS.ki))
+    sigma = sigma_crit * (1.0 + side * 1e-3)
+    roa = A.region_of_attraction(GAINS, BOUNDS, (ENV.stiffness_min, k_max), E_MAX, sigma=sigma, rho=rho)
+    assert roa.level == pytest.approx(c, rel=1e-12)
+    assert roa.rest_value == pytest.approx(0.5 * k_max * rho * GAINS.ki * sigma**2, rel=1e-9)
+    extents = (roa.guaranteed_error, roa.guaranteed_error_tangential, roa.guaranteed_speed)
+    for plain in (True, False):
+        text = guaranteed_region_text(roa, plain=plain)
+        if side < 0:
+            assert not roa.empty and min(extents) > 0.0
+            assert text.startswith("‖e(0)‖ ≤ ") and "empty" not in text
+        else:
+            assert roa.empty and extents == (0.0, 0.0, 0.0)
+            assert text.startswith("empty: ") and "larger e_max" in text and "workspace.e_max" in text
+            assert "‖e(0)‖ ≤" not in text
+
+
+def test_an_integrator_preset_to_equilibrium_never_gives_an_empty_region():
+    roa = A.region_of_attraction(GAINS, BOUNDS, ENV, E_MAX, sigma=0.0)
+    assert roa.rest_value == 0.0 and not roa.empty and roa.guaranteed_error > 0.0
