@@ -479,7 +479,7 @@ def compute_bounds(
     notes = [
         f"sampled estimate over {n} points of the box{which}"
         + (" with local refinement of each extreme" if refine else "")
-        + "; not a guaranteed bound (use safety_factor for margin)",
+        + f"; not a guaranteed bound. {SAMPLED.hint}",
     ]
     if missed:
         notes.append(

@@ -75,7 +75,10 @@ class BoundsKind(Described):
         "Bounds found by sampling the workspace and refining locally: an estimate, not a proof. "
         "The certificate holds for the robot only if its true λ_m, λ_M and Φ lie within them, "
         "and the true extremes may lie slightly beyond the values found.",
-        "Keep a margin: design.robustness_min > 1 certifies the gains for λ_M and Φ that much larger.",
+        "For a margin: design.robustness_min > 1 in the problem file (default 1.5; `lyapforce "
+        "repair --robustness`) certifies the gains for λ_M and Φ that much larger, and `lyapforce "
+        "bounds --safety-factor` inflates the estimate itself; or prove the bounds: "
+        "workspace.method = \"proven\" (`lyapforce bounds --proof`).",
     )
     GUARANTEED = (
         "guaranteed",
