@@ -267,6 +267,11 @@ class Evidence(Described):
     """How strong a result is."""
 
     PROVEN = ("proven", "proved: a certificate re-checked numerically")
+    NOT_PROVED = (
+        "not proved",
+        "checked, nothing proved: conditions (41)-(43) and the numeric re-check of the "
+        "certificate were evaluated and fail",
+    )
     EXACT = ("exact", "exact: a closed-form test")
     SEARCH = ("sampled search", "a search over samples of the set, not a proof")
     SIMULATED = ("simulated", "observed in simulation of particular runs, not a proof")
@@ -331,13 +336,13 @@ class Scope:
         """Whether the result holds for the robot's inertia set as it moves (not a subset, not frozen).
 
         Only a nonlinear-loop result under the bounds does; a linearised result over isotropic or
-        aligned B, or with B and k frozen, never does.
+        aligned B, or with B and k frozen, never does, nor does a check that failed (nothing proved).
         """
         return (
             self.loop is Loop.NONLINEAR
             and self.inertia is InertiaSet.BOUNDS
             and self.parameters is Parameters.VARYING
-            and self.evidence is not Evidence.SIMULATED
+            and self.evidence not in (Evidence.SIMULATED, Evidence.NOT_PROVED)
         )
 
     def short(self) -> str:
@@ -378,20 +383,23 @@ class Scope:
         return "; ".join(parts) + "."
 
 
-def theorem_scope(kind: BoundsKind) -> Scope:
+def theorem_scope(kind: BoundsKind, *, certified: bool = True) -> Scope:
     """The scope of the paper's theorem (and of results derived from V (29)) for bounds of ``kind``.
 
     Parameters
     ----------
     kind : BoundsKind
         How λ_m, λ_M and Φ were obtained.
+    certified : bool
+        Whether the certificate passed. When it did not, the scope says what was checked and
+        that nothing is proved (evidence :attr:`Evidence.NOT_PROVED`, not ``"proven"``).
 
     Returns
     -------
     Scope
     """
     return Scope(Loop.NONLINEAR, InertiaSet.BOUNDS, Parameters.VARYING, TimeModel.CONTINUOUS,
-                 Evidence.PROVEN, bounds=kind)
+                 Evidence.PROVEN if certified else Evidence.NOT_PROVED, bounds=kind)
 
 
 #: The Routh–Hurwitz region of the linearised loop (:func:`lyapforce.linear.region_comparison`).

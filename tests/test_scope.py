@@ -135,3 +135,18 @@ def test_report_wording_labels_the_polytopic_rate_as_frozen_and_isotropic():
     for vertices, label in POLYTOPIC_RATE_LABEL.items():
         assert "linearised loop with frozen" in label and "not a rate for the robot" in label
         assert "certified" not in label, vertices
+
+
+def test_a_failed_theorem_check_claims_nothing_proved():
+    """``theorem_scope(kind, certified=False)``: the same loop, inertias and bounds, evidence "not
+    proved"; it never covers the robot, and its sentence does not open with "proved"."""
+    from lyapforce.status import Evidence
+
+    for kind in BoundsKind:
+        ok, failed = theorem_scope(kind), theorem_scope(kind, certified=False)
+        assert ok.evidence is Evidence.PROVEN and failed.evidence is Evidence.NOT_PROVED
+        assert (failed.loop, failed.inertia, failed.bounds) == (ok.loop, ok.inertia, ok.bounds)
+        assert ok.covers_robot and not failed.covers_robot
+        assert ok.describe().startswith("proved:")
+        assert failed.describe().startswith("checked, nothing proved") and kind.scope_phrase in failed.describe()
+        assert to_dict(failed)["evidence"] == "not proved"

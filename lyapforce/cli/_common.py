@@ -27,7 +27,8 @@ __all__ = [
     "BROKEN_PIPE", "num", "ProblemArg", "KpOpt", "KdOpt", "KfOpt", "KiOpt", "LambdaMaxOpt", "PhiOpt",
     "LambdaMinOpt", "KMinOpt", "KMaxOpt", "JsonFlag", "QuietFlag", "IntegralOpt", "IntegralLimitOpt",
     "ContactThresholdOpt", "INTEGRAL_HELP", "Overrides", "override_flags", "design_json", "stage", "gains_text", "design_gains_text", "rows_text", "solver_lines",
-    "bounds_text", "rho_window_text",    "GAIN_TEXT",
+    "bounds_text", "rho_window_text", "robustness_rho", "robustness_text", "GAIN_TEXT",
+    "CONTROLLER_FLAGS", "controller_flag_error",
 ]
 
 #: Exit code for usage and input errors (bad flags, bad values, bad files).
@@ -560,7 +561,7 @@ def design_json(run: Any) -> dict[str, Any]:
         "gain_source": str(run.source),
         "rho": run.rho,
         "certified": run.certified,
-        "scope": to_dict(theorem_scope(run.bounds.kind)),
+        "scope": to_dict(theorem_scope(run.bounds.kind, certified=run.certified)),
         "sample_period_status": str(run.sample_period),
         "sampled": None if run.sampled is None else to_dict(run.sampled),
     }
@@ -673,3 +674,50 @@ def rho_window_text(interval: tuple[float, float] | None) -> str:
     str
     """
     return fmt_interval(interval, 6, unit="1/s", plain=True)
+
+
+def robustness_rho(res: Any) -> float:
+    """The ρ at which a check's robustness factor γ* is attained: ρ_42, the window's lower end, 1/s.
+
+    γ* (:class:`~lyapforce.conditions.Margins`) is a supremum over ρ, not a value at the ρ the
+    check used: as λ_M and Φ grow towards γ* times their values, the window of (41)-(43) shrinks
+    to its lower end ρ_42, which does not depend on them.
+
+    Parameters
+    ----------
+    res : CheckResult
+        The check (:func:`lyapforce.conditions.check`).
+
+    Returns
+    -------
+    float
+    """
+    from ..closedloop import rho_window_ends
+
+    g, b = res.gains, res.bounds
+    return float(rho_window_ends(g.kp, g.kd, g.kf, g.ki, b.lambda_max, b.phi)[0])
+
+
+def robustness_text(res: Any) -> str:
+    """γ* of a check with what it means and where it is attained, e.g. ``2.1 (λ_M and Φ may …)``.
+
+    Parameters
+    ----------
+    res : CheckResult
+        The check (:func:`lyapforce.conditions.check`).
+
+    Returns
+    -------
+    str
+    """
+    gamma = res.margins.robustness
+    lo = num(robustness_rho(res), "1/s")
+    if gamma >= 1.0:
+        meaning = ("λ_M and Φ may both grow by this factor if ρ is chosen anew: the best over the window, "
+                   f"attained as ρ → ρ_42 = {lo}, not a value at the ρ used")
+    elif gamma > 0.0:
+        meaning = ("< 1: the ρ window opens only if λ_M and Φ shrink to this fraction of their values; "
+                   f"it opens at ρ_42 = {lo}")
+    else:
+        meaning = "no scaling of λ_M and Φ opens the ρ window"
+    return f"{num(gamma)} ({meaning})"

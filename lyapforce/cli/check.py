@@ -29,6 +29,8 @@ from ._common import (
     num,
     override_flags,
     rho_window_text,
+    robustness_rho,
+    robustness_text,
 )
 
 if TYPE_CHECKING:  # the conditions are imported when the command runs, not for --help
@@ -87,7 +89,8 @@ def render_check(res: CheckResult) -> str:
         "",
         f"dissipation margin μ = λ_min(Q₃₈ ⊗ I₃) = {num(m.dissipation)} (mixed units)",
         f"scaled dissipation μ_s = λ_min(D⁻¹Q₃₈D⁻¹), D = diag(1, ρ): {num(m.dissipation_scaled)} N·s/m",
-        f"robustness γ* (λ_M and Φ may both grow by this factor): {num(m.robustness)}",
+        f"robustness γ* = {robustness_text(res)}",
+        *_robustness_at_rho_used(res),
         "",
         f"certificate (numpy eigvalsh; passes when λ_min(D^-1/2 M D^-1/2) ≥ {num(res.certificate.rtol)}, "
         "D = diag(M)):",
@@ -102,6 +105,19 @@ def render_check(res: CheckResult) -> str:
     if res.reason:
         lines += ["", f"why not certified: {res.reason}"]
     return "\n".join(lines)
+
+
+def _robustness_at_rho_used(res: CheckResult) -> list[str]:
+    """When the gains fail at the ρ used: that γ* is not a margin there, and (a ρ given) what to do."""
+    if res.certified or res.rho_interval is None:  # an empty window: γ* < 1 says it all
+        return []
+    failing = [f"({eq})" for eq, c in res.conditions.items() if not c.holds]
+    what = f"{' and '.join(failing)} fail" if failing else "the re-check of the certificate fails"
+    lines = [f"  at the ρ used ({num(res.rho)} 1/s) {what}: γ* is not a margin at that ρ."]
+    if res.rho_rule == "user":
+        lines.append(f"  choose ρ inside the window {rho_window_text(res.rho_interval)}, or let check "
+                     "pick it (no --rho, no design.rho).")
+    return lines
 
 
 def repair_command_line(
@@ -160,7 +176,7 @@ def render_headline(  # noqa: ANN001 - lazily imported types
     verdict = "CERTIFIED" if res.certified else "NOT certified"
     lines = [
         f"verdict: {verdict} (exit code {EXIT_CERTIFIED if res.certified else EXIT_NOT_CERTIFIED})",
-        f"  scope: {theorem_scope(kind).describe()}",
+        f"  scope: {theorem_scope(kind, certified=res.certified).describe()}",
     ]
     if not res.certified:
         if lin is None:
@@ -178,7 +194,8 @@ def check_json(res: CheckResult) -> dict:
 
     Keys: ``certified``, ``rho_interval`` (null when empty), ``rho``, ``rho_rule``,
     ``conditions`` (per equation: ``holds``, ``slack``, ``relative_slack``), ``margins``
-    (``dissipation``, ``dissipation_scaled``, ``robustness``), ``gains``, ``bounds``,
+    (``dissipation``, ``dissipation_scaled``, ``robustness``: γ* is a supremum over ρ, attained
+    as ρ → ρ_42, not a value at ``rho``), ``gains``, ``bounds``,
     ``certificate`` (matrices, eigenvalues, ṡ_n² coefficients, rtol), ``reason``.
 
     Parameters
@@ -236,7 +253,8 @@ def check_command(
         doc = check_json(res)
         doc["bounds"]["kind"] = str(kind)
         doc["linearized"] = None if lin is None else linearized_json(lin)
-        doc["scope"] = to_dict(theorem_scope(kind))
+        doc["scope"] = to_dict(theorem_scope(kind, certified=res.certified))
+        doc["robustness_rho"] = robustness_rho(res)
         doc["linearized_scope"] = None if lin is None else to_dict(LINEAR_SEARCH_ANY_SPD)
         if not res.certified:
             doc["repair_command"] = repair_command_line(res, stiffness, problem)

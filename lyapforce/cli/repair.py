@@ -26,6 +26,7 @@ from ._common import (
     guarded,
     num,
     override_flags,
+    robustness_text,
     solver_lines,
 )
 
@@ -65,8 +66,8 @@ def render_repair(res: RepairResult) -> str:
         f"distance ({res.norm} of relative changes): {num(res.distance)}",
         f"distance: {REPAIR_DISTANCE}",
         f"certified at ρ = {num(res.rho)} 1/s for λ_M, Φ x {num(res.robustness_required)}",
-        f"new margins: μ = {num(m.dissipation)} (mixed units), μ_s = {num(m.dissipation_scaled)} N·s/m, "
-        f"γ* = {num(m.robustness)}",
+        f"new margins: μ = {num(m.dissipation)} (mixed units), μ_s = {num(m.dissipation_scaled)} N·s/m",
+        f"robustness γ* = {robustness_text(res.check)}",
         *solver_lines(res.stats, res.inaccurate, "repair"),
     ]
     return "\n".join(lines)

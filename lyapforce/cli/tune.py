@@ -50,7 +50,7 @@ def _sampled_line(d: Design) -> str:
     return f"sample period: {sampled_verdict_text(d.sampled, capped, plain=True)}"
 
 
-def render_headline(run: Design, roa=None, e_max: float | None = None) -> str:  # noqa: ANN001
+def render_headline(run: Design, roa=None, e_max: float | None = None, report: Path | None = None) -> str:  # noqa: ANN001
     """The verdict with its scope, the assumptions and the guaranteed region of initial conditions.
 
     Parameters
@@ -61,13 +61,16 @@ def render_headline(run: Design, roa=None, e_max: float | None = None) -> str:  
         :func:`lyapforce.attraction.region_of_attraction` of the design (None: not computed).
     e_max : float, optional
         The error radius over which Φ holds, m.
+    report : Path, optional
+        The ``--report`` folder, where the simulations are (None: tune runs none).
 
     Returns
     -------
     str
     """
+    scope = theorem_scope(run.bounds.kind, certified=run.certified)
     lines = [
-        f"verdict: {'CERTIFIED' if run.certified else 'NOT certified'} — {theorem_scope(run.bounds.kind).describe()}",
+        f"verdict: {'CERTIFIED' if run.certified else 'NOT certified'} — {scope.describe()}",
     ]
     if roa is not None:
         lines.append(
@@ -82,6 +85,9 @@ def render_headline(run: Design, roa=None, e_max: float | None = None) -> str:  
     lines.append(
         "  simulations: not run by tune; `lyapforce tune … --report DIR` (or `lyapforce simulate`) "
         "shows peak contact forces, overshoot and contact losses."
+        if report is None else
+        f"  simulations: in the report, {Path(report) / 'report.html'} (peak contact forces, overshoot "
+        "and contact losses)."
     )
     return "\n".join(lines)
 
@@ -113,7 +119,7 @@ def guaranteed_region(run: Design):  # noqa: ANN201 - RegionOfAttraction or None
         return None
 
 
-def render_tune(run: Design, region=None) -> str:  # noqa: ANN001
+def render_tune(run: Design, region=None, report: Path | None = None) -> str:  # noqa: ANN001
     """Human-readable summary of a tuned :class:`~lyapforce.workflow.Design`.
 
     The headline (verdict, scope, assumptions, guaranteed region), then gains, ρ, margins,
@@ -125,6 +131,8 @@ def render_tune(run: Design, region=None) -> str:  # noqa: ANN001
         The design (its gains tuned: ``run.tuned`` is set).
     region : (RegionOfAttraction, float), optional
         :func:`guaranteed_region` of the design, for the headline.
+    report : Path, optional
+        The ``--report`` folder (the headline says the simulations are there).
 
     Returns
     -------
@@ -137,7 +145,7 @@ def render_tune(run: Design, region=None) -> str:  # noqa: ANN001
     kmin, kmax = r.stiffness
     roa, e_max = region if region is not None else (None, None)
     lines = [
-        render_headline(run, roa, e_max),
+        render_headline(run, roa, e_max, report),
         "",
         f"problem: {run.problem.name}",
         f"bounds ({run.bounds.kind}): {bounds_text(b)}; stiffness k in [{num(kmin)}, {num(kmax)}] N/m",
@@ -212,7 +220,7 @@ def tune_command(
     if as_json:
         emit_json(tune_json(run))
     else:
-        typer.echo(render_tune(run, guaranteed_region(run)))
+        typer.echo(render_tune(run, guaranteed_region(run), report))
     if report is not None:
         files = write_tune_report(run, report, problem_file=problem_file, quiet=quiet)
         # With --json, stdout holds only the JSON document: the paths go to stderr.
