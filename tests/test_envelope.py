@@ -425,9 +425,10 @@ def test_cli_envelope_json_and_plot(tmp_path):
 
 @pytest.mark.parametrize(
     ("args", "field"),
-    [(["--integral", "sometimes"], "controller.integral"),
-     (["--integral", "clamped"], "controller.integral_limit"),
-     (["--integral-limit", "-1"], "controller.integral_limit"),
+    # A value given on the command line is named by its flag, not by the [controller] field.
+    [(["--integral", "sometimes"], "error: --integral: unknown variant"),
+     (["--integral", "clamped"], "give --integral-limit"),
+     (["--integral-limit", "-1"], "error: --integral-limit:"),
      (["--plot", "x.pdf"], "--plot")],
     ids=["variant", "no-limit", "negative-limit", "plot-suffix"],
 )
