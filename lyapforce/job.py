@@ -375,7 +375,7 @@ class JobResult:
     @property
     def scope(self) -> Scope:
         """What the verdict covers: the paper's theorem for the nonlinear loop under the bounds."""
-        return theorem_scope(BoundsKind(self.design.bounds.kind))
+        return theorem_scope(BoundsKind(self.design.bounds.kind), certified=self.certified)
 
     @property
     def envelope_scope(self) -> Scope:
@@ -704,6 +704,7 @@ def _beyond_stage(
     region: RegionGrid,
     settings: JobSettings,
     kind: BoundsKind = BoundsKind.GIVEN,
+    certified: bool = True,
 ) -> Beyond:
     """Stage 7: beyond the paper (issue 7), each part from its finished module.
 
@@ -762,7 +763,7 @@ def _beyond_stage(
         polytopic_region=POLYTOPIC_REGION_SKIPPED,
         notes=tuple(notes),
         polytopic_scope=POLYTOPIC_ALIGNED if pc is not None and pc.vertices == "aligned" else POLYTOPIC_ISOTROPIC,
-        attraction_scope=theorem_scope(kind),
+        attraction_scope=theorem_scope(kind, certified=certified),
     )
 
 
@@ -959,7 +960,8 @@ def run_job(
         bar.advance()
         bar.stage("main job: beyond the theorem (linearised, polytopic, sampled-data)")
         beyond = _timed(
-            timings, "beyond", lambda: _beyond_stage(problem, pb, made.gains, region, settings, pbounds.kind)
+            timings, "beyond", lambda: _beyond_stage(problem, pb, made.gains, region, settings, pbounds.kind,
+                                                    made.certified)
         )
         bar.advance()
         bar.stage("main job: envelope (stiffness and approach-speed limits)")

@@ -533,3 +533,16 @@ def test_tune_report_timing_table_holds_tune_s_own_time(tmp_path: Path, monkeypa
     assert row is not None, "the design's timing row is missing or not labelled as computed by tune"
     # The report prints 3 significant digits (at most 0.5 % off): allow 1 %.
     assert len(elapsed) == 1 and float(row.group(1)) >= 0.99 * elapsed[0] > 1e-3
+
+
+def test_a_job_whose_gains_fail_claims_no_proof(job: JobResult):
+    """The theorem's scope (report summary (a), report.json) says "not proved" when the
+    verdict is not certified, as check does; certified jobs keep "proven"."""
+    import dataclasses
+
+    from lyapforce.status import Evidence
+
+    assert job.certified and job.scope.evidence is Evidence.PROVEN
+    failed = dataclasses.replace(job, certificate_failures=("Q38 (x) I3 is not positive definite",))
+    assert not failed.certified
+    assert failed.scope.evidence is Evidence.NOT_PROVED and not failed.scope.covers_robot

@@ -92,7 +92,7 @@ def render_check(res: CheckResult) -> str:
         f"robustness γ* = {robustness_text(res)}",
         *_robustness_at_rho_used(res),
         "",
-        f"certificate (numpy eigvalsh; passes when λ_min(D^-1/2 M D^-1/2) ≥ {num(res.certificate.rtol)}, "
+        f"certificate (numpy eigvalsh; passes when λ_min(D^(−1/2) M D^(−1/2)) ≥ {num(res.certificate.rtol)}, "
         "D = diag(M)):",
     ]
     scaled = res.certificate.scaled_eigenvalues
@@ -103,7 +103,7 @@ def render_check(res: CheckResult) -> str:
     for name, c in res.certificate.sdot_coefficient.items():
         lines.append(f"  ṡ_n² coefficient at {name}: {num(c)}")
     if res.reason:
-        lines += ["", f"why not certified: {res.reason}"]
+        lines += ["", f"why not certified: {prose(res.reason)}"]
     return "\n".join(lines)
 
 

@@ -76,9 +76,9 @@ def envelope_command(
     a = env.approach
     rows = [
         ("gains", design_gains_text(choice)),
-        ("k_max continuous", _limit(env.k_max_continuous, "N/m", "unbounded (stable at every k > 0)")),
-        ("k_max sampled", _limit(env.k_max_sampled.k_max, "N/m", env.k_max_sampled.status.value)),
-        ("approach speed max", _limit(a.speed_max, "m/s", a.status.value) + f" ({a.integral} integral)"),
+        ("largest k, continuous loop", _limit(env.k_max_continuous, "N/m", "unbounded (stable at every k > 0)")),
+        ("largest k, digital loop", _limit(env.k_max_sampled.k_max, "N/m", env.k_max_sampled.status.value)),
+        ("largest approach speed", _limit(a.speed_max, "m/s", a.status.value) + f" ({a.integral} integral)"),
     ]
     if a.failure:
         rows.append(("above it", f"{a.failure} (β = {num(a.worst_beta, 'kg', 4)}, k = {num(a.worst_stiffness, 'N/m', 4)})"))
