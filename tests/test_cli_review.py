@@ -161,3 +161,15 @@ def test_margin_advice_names_settings_that_exist(tmp_path):
     for command, flag in (("bounds", "--safety-factor"), ("bounds", "--proof"), ("repair", "--robustness")):
         assert f"{command} {flag}" in hint
         assert flag in runner.invoke(app, [command, "--help"], terminal_width=200).stdout
+
+
+def test_repair_of_certified_gains_says_no_solver_was_needed():
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    res = CliRunner().invoke(app, ["repair", "--kp", "2000", "--kd", "200", "--kf", "1", "--ki", "5",
+                                   "--lambda-max", "31.6", "--phi", "16.7"])
+    assert res.exit_code == 0, res.output
+    assert "solver: none needed (no SDP solved" in res.output
+    assert "last status ," not in res.output and "0 SDPs" not in res.output

@@ -626,6 +626,9 @@ def solver_lines(stats: Any, inaccurate: bool, what: str) -> list[str]:
     -------
     list of str
     """
+    if not stats.solves:  # e.g. repair of gains that are already certified
+        return [f"solver: none needed (no SDP solved; wall {stats.wall_time:.3g} s)"] + [
+            f"  note: {n}" for n in stats.notes]
     lines = [
         f"solver: {stats.solver}, last status {stats.status}, {stats.solves} SDPs"
         + (f" ({stats.inaccurate} inaccurate)" if stats.inaccurate else "")
