@@ -35,7 +35,10 @@ from flint import arb, arb_mat
 
 from .errors import RobotModelError
 
-__all__ = ["Chain", "chain_from_pinocchio", "ChainEvaluator", "Kinematics", "DNum", "DMat", "jet"]
+__all__ = [
+    "Chain", "chain_from_pinocchio", "ChainEvaluator", "Kinematics", "DNum", "DMat", "jet", "AMat",
+    "taylor_forms",
+]
 
 Vec = list  # a list of three arb balls
 
@@ -516,3 +519,116 @@ class ChainEvaluator:
 
 def _np_skew(a: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+# --------------------------------------------------------------------------- first-order forms
+class AMat:
+    r"""A ball matrix (or ball) ``X`` over a joint box as a first-order form with a remainder.
+
+    For every ``q`` in the box ``Q`` (``dq = q − q_c``, each ``dq_k`` the ball ``Q_k − q_{c,k}``)
+
+    .. math::
+
+        X(q) = X_c + \sum_k L_k\, dq_k + \rho(q),\qquad X_c \in c,\ L_k \in l_k,\ \rho(q) \in r,
+
+    with ``X_c`` and ``L_k`` fixed (exact) values — the value and gradient at ``q_c`` — held in
+    thin balls, and the remainder ``ρ`` of second order in the box size. Sums and products
+    propagate the linear part exactly (up to rounding) and put only second-order terms into
+    the remainder, ``(XY)`` having remainder ``c_X r_Y + r_X c_Y + dev_X dev_Y`` with
+    ``dev = Σ_k l_k dq_k + r ∋ X(q) − X_c``: cancellation between large first-order terms is
+    kept, unlike in plain interval arithmetic, where each occurrence of a quantity varies
+    independently. Fields hold ``arb_mat`` or ``arb`` (entries, for scalar factors).
+    """
+
+    __slots__ = ("c", "l", "r", "dq")
+
+    def __init__(self, c, l: list, r, dq: list) -> None:  # noqa: ANN001, E741
+        self.c = c
+        self.l = l
+        self.r = r
+        self.dq = dq
+
+    def dev(self):  # noqa: ANN201
+        """A ball enclosing ``X(q) − X_c`` over the box."""
+        return self.l[0] * self.dq[0] + self.l[1] * self.dq[1] + self.l[2] * self.dq[2] + self.r
+
+    def enclosure(self):  # noqa: ANN201
+        """A ball enclosing ``X(q)`` for every q in the box."""
+        return self.c + self.dev()
+
+    def __getitem__(self, ij) -> AMat:  # noqa: ANN001
+        return AMat(self.c[ij], [a[ij] for a in self.l], self.r[ij], self.dq)
+
+    def __add__(self, o: AMat) -> AMat:
+        return AMat(self.c + o.c, [a + b for a, b in zip(self.l, o.l, strict=True)], self.r + o.r, self.dq)
+
+    def __sub__(self, o: AMat) -> AMat:
+        return AMat(self.c - o.c, [a - b for a, b in zip(self.l, o.l, strict=True)], self.r - o.r, self.dq)
+
+    def __neg__(self) -> AMat:
+        return AMat(-self.c, [-a for a in self.l], -self.r, self.dq)
+
+    def __mul__(self, o: AMat) -> AMat:
+        if not isinstance(o, AMat):
+            return NotImplemented
+        c = self.c * o.c
+        l = [self.c * b + a * o.c for a, b in zip(self.l, o.l, strict=True)]  # noqa: E741
+        r = self.c * o.r + self.r * o.c + self.dev() * o.dev()
+        return AMat(c, l, r, self.dq)
+
+    def transpose(self) -> AMat:
+        return AMat(self.c.transpose(), [a.transpose() for a in self.l], self.r.transpose(), self.dq)
+
+    def inv(self) -> AMat:
+        r"""Inverse, with ``Y = X_c^{-1}`` and ``E = Y (X − X_c)``:
+        ``X^{-1} = Y − E Y + E² (I + E)^{-1} Y`` (exact), so the linear part is ``−Y L_k Y``
+        and the remainder ``−Y ρ Y + E² (I + E)^{-1} Y`` with ``E`` enclosed by ``Y dev``.
+        Raises ZeroDivisionError when ``X_c`` or ``I + E`` may be singular."""
+        Y = self.c.inv()
+        E = Y * self.dev()
+        n = E.nrows()
+        eye = arb_mat([[1 if i == j else 0 for j in range(n)] for i in range(n)])
+        r = -(Y * self.r * Y) + E * E * (eye + E).inv() * Y
+        return AMat(Y, [-(Y * a * Y) for a in self.l], r, self.dq)
+
+
+def taylor_forms(kc: Kinematics, kq: Kinematics, Q: list, Qc: list) -> tuple:
+    r"""First-order forms (:class:`AMat`) of ``J``, ``∂J/∂q_k``, ``B_Q``, ``∂B_Q/∂q_k`` over the box.
+
+    ``kc`` and ``kq`` are :meth:`ChainEvaluator.evaluate` of the jets at the centre ``Qc``
+    and over the box ``Q`` (``kq.dJ[k].d[n]`` encloses ``∂²J/∂q_k∂q_n`` over ``Q``). Taylor's
+    theorem with the Lagrange remainder, entry by entry:
+    ``J(q) = J(q_c) + Σ_k ∂_kJ(q_c) dq_k + ½ Σ_{k,n} ∂²_{kn}J(ξ) dq_k dq_n`` and
+    ``∂_kJ(q) = ∂_kJ(q_c) + Σ_n ∂²_{kn}J(q_c) dq_n + Σ_n (∂²_{kn}J(ξ) − ∂²_{kn}J(q_c)) dq_n``
+    (ξ on the segment from q_c to q, inside Q); likewise for ``B_Q``.
+    """
+    dq = [Q[k] - Qc[k] for k in range(3)]
+    # dq_k dq_n, with dq_k² ∈ [0, max dq_k²] (not the ball product, which would straddle 0)
+    sq = []
+    for k in range(3):
+        h = dq[k].abs_upper()
+        sq.append(arb(0).union(h * h))
+    prod = [[sq[k] if k == n else dq[k] * dq[n] for n in range(3)] for k in range(3)]
+
+    def jets(X):  # noqa: ANN001, ANN202 - a matrix that no joint moves has zero derivatives
+        return X if isinstance(X, DMat) else DMat(X, [arb_mat(3, 3) for _ in range(3)])
+
+    def forms(Xc: DMat, Xq: DMat, dXc: tuple, dXq: tuple) -> tuple[AMat, list[AMat]]:
+        Xc, Xq = jets(Xc), jets(Xq)
+        dXc, dXq = [jets(x) for x in dXc], [jets(x) for x in dXq]
+        r0 = arb_mat(3, 3)
+        for k in range(3):
+            for n in range(3):
+                r0 += dXq[k].d[n] * (prod[k][n] / 2)
+        X = AMat(Xc.v, [dXc[k].v for k in range(3)], r0, dq)
+        dX = []
+        for k in range(3):
+            rk = arb_mat(3, 3)
+            for n in range(3):
+                rk += (dXq[k].d[n] - dXc[k].d[n]) * dq[n]
+            dX.append(AMat(dXc[k].v, [dXc[k].d[n] for n in range(3)], rk, dq))
+        return X, dX
+
+    J, dJ = forms(kc.J, kq.J, kc.dJ, kq.dJ)
+    M, dM = forms(kc.M, kq.M, kc.dM, kq.dM)
+    return J, dJ, M, dM

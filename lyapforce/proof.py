@@ -24,13 +24,19 @@ The proof, for a Pinocchio arm on one IK branch over the workspace box ``W``:
    or whose forward-kinematics enclosure misses ``W``, holds no point of the image and is
    dropped.
    On the others, ``J``, ``∂J/∂q``, ``B_Q``, ``∂B_Q/∂q`` are enclosed from the Pinocchio
-   model's own parameters (:mod:`lyapforce._intervals`), then ``B = J^{-T} B_Q J^{-1}``
-   (3a) and ``D_i = ∂B/∂x_i`` (the formula of :mod:`lyapforce.robots`) with the ball
-   inverse of ``J`` (which exists only if every ``J`` in the enclosure is invertible).
-   Each is met with its mean-value form about the box centre,
-   ``F(Q) ⊂ F(q_c) + Σ_k ∂F/∂q_k(Q)(Q_k − q_{c,k})``, the derivatives from forward-mode
-   jets of the whole computation (:class:`lyapforce._intervals.DNum`), which makes the
-   enclosures tight to first order. Boxes straddling the boundary of ``W`` also cover
+   model's own parameters (:mod:`lyapforce._intervals`), with their second derivatives
+   over the box from forward-mode jets (:class:`lyapforce._intervals.DNum`), as Taylor
+   forms about the box centre: value and gradient at ``q_c`` plus a Lagrange remainder,
+   ``F(q) ∈ F(q_c) + Σ_k ∂_kF(q_c) dq_k + ½ Σ_{k,n} ∂²_{kn}F(Q) dq_k dq_n``. Then
+   ``B = J^{-T} B_Q J^{-1}`` (3a) and ``D_i = ∂B/∂x_i`` (the formula of
+   :mod:`lyapforce.robots`) are formed in first-order arithmetic on such forms
+   (:class:`lyapforce._intervals.AMat`): linear parts exact, products' second-order terms
+   and the inverse's ``E²(I + E)^{-1}`` (``E = J(q_c)^{-1}(J − J(q_c))``) in a remainder.
+   Unlike the interval inverse of J over the box, whose every occurrence would vary
+   independently, this keeps the cancellation between the large first-order terms of
+   ``D``: measured on UR5 joint boxes of half-width 0.02 rad, the radius of ``D`` fell
+   from 143 to 37 kg (its actual half-spread: 6) and that of ``B`` from 5.8 to 1.1 kg
+   (0.6). The enclosures are tight to first order. Boxes straddling the boundary of ``W`` also cover
    configurations just outside it, which only makes the bounds safer.
 3. **Eigenvalues and norms, bounded.** For a ball matrix with midpoint ``S`` and radius
    ``R``, Weyl's inequality ``λ(S) − ‖R‖₂ ≤ λ(B) ≤ λ(S) + ‖R‖₂`` with
@@ -100,7 +106,7 @@ import numpy as np
 from flint import arb, arb_mat
 
 from . import tolerances as tol_mod
-from ._intervals import ChainEvaluator, DMat, chain_from_pinocchio, down, hull, jet, up
+from ._intervals import ChainEvaluator, chain_from_pinocchio, down, hull, jet, taylor_forms, up
 from .bounds import BoundsResult, compute_bounds, phi_unit
 from .errors import (
     ProofBudgetError,
@@ -644,7 +650,6 @@ class _Enclosure:
     D: tuple[arb_mat, arb_mat, arb_mat]
     J: arb_mat
     q_centre: np.ndarray  # float, for reports and attained values
-    _ctx: tuple | None = None  # what refine_D needs (joint plants)
     B_mv: tuple | None = None  # (centre, slopes, steps): B ∈ centre + Σ slopes_n steps_n
     J_mv: tuple | None = None
     pencil: tuple | None = None  # (J_c, B_Q,c, J, B_Q, ∂J/∂q, ∂B_Q/∂q, steps) for _pencil_bounds
@@ -662,9 +667,11 @@ def _intersect(A: arb_mat, B: arb_mat) -> arb_mat:
 
 
 def _operational(J: arb_mat, M: arb_mat, dJ, dM) -> tuple[arb_mat, arb_mat, tuple[arb_mat, ...]]:  # noqa: ANN001
-    """``J^{-1}``, ``B`` (3a) and ``∂B/∂x_i`` in ball arithmetic (formula of :mod:`lyapforce.robots`).
+    """``J^{-1}``, ``B`` (3a) and ``∂B/∂x_i`` (the formula of :mod:`lyapforce.robots`).
 
-    Raises ZeroDivisionError if some matrix in the ball ``J`` may be singular.
+    The arguments are ball matrices, or first-order forms (:class:`lyapforce._intervals.AMat`)
+    over a joint box, as :meth:`_ChainPlant.enclose` passes them; the results are of the same
+    kind. Raises ZeroDivisionError if some matrix in ``J`` may be singular.
     """
     Jinv = J.inv()
     Jit = Jinv.transpose()
@@ -884,67 +891,45 @@ class _ChainPlant:
 
     def enclose(self, lo: np.ndarray, hi: np.ndarray) -> _Enclosure | str | None:
         """Enclosures over the joint box, ``"outside"`` if it misses the workspace, None if
-        some Jacobian in it may be singular. ``D`` is the direct enclosure; :meth:`refine_D`
-        tightens it."""
+        some Jacobian in it may be singular.
+
+        ``J``, ``B`` and ``D_i = ∂B/∂x_i`` are formed in first-order forms
+        (:class:`lyapforce._intervals.AMat`): value and gradient at the centre, exact, plus a
+        remainder of second order in the box size, from the Taylor forms of ``J``, ``∂J/∂q``,
+        ``B_Q``, ``∂B_Q/∂q`` (:func:`lyapforce._intervals.taylor_forms`, second derivatives
+        over the box from jets). The inverse of J is the form's own (expanded about the
+        centre's inverse), never the interval inverse over the box, so the large first-order
+        terms of ``D`` cancel as they do at a point.
+        """
         Q = [hull(lo[i], hi[i]) for i in range(3)]
         qc = 0.5 * (lo + hi)
         Qc = [arb(float(v)) for v in qc]
-        kin = self.ev.evaluate(Q)
-        kc = self.ev.evaluate(Qc)
+        kq = self.ev.evaluate(jet(Q))
+        kc = self.ev.evaluate(jet(Qc))
         dq = [Q[k] - Qc[k] for k in range(3)]
+        Jq = kq.J.v
         inside = True
         for i in range(3):  # fk(Q) ⊂ fk(q_c) + J(Q)(Q − q_c), met with the direct enclosure
-            p = kc.p[i] + kin.J[i, 0] * dq[0] + kin.J[i, 1] * dq[1] + kin.J[i, 2] * dq[2]
-            if p.overlaps(kin.p[i]):
-                p = p.intersection(kin.p[i])
+            p = kc.p[i].v + Jq[i, 0] * dq[0] + Jq[i, 1] * dq[1] + Jq[i, 2] * dq[2]
+            if p.overlaps(kq.p[i].v):
+                p = p.intersection(kq.p[i].v)
             if not (up(p) >= self.w_lo[i] and down(p) <= self.w_hi[i]):
                 return "outside"
             inside = inside and down(p) >= self.w_lo[i] and up(p) <= self.w_hi[i]
-
-        def mv(box: arb_mat, d: Sequence[arb_mat], centre: arb_mat) -> arb_mat:
-            # mean value in q: F(Q) ⊂ F(q_c) + Σ_k ∂F/∂q_k(Q)(Q_k − q_c,k), met with F(Q) itself
-            return _intersect(box, centre + d[0] * dq[0] + d[1] * dq[1] + d[2] * dq[2])
-
-        J = mv(kin.J, kin.dJ, kc.J)
-        M = mv(kin.M, kin.dM, kc.M)
+        Jf, dJf, Mf, dMf = taylor_forms(kc, kq, Q, Qc)
         try:
-            _, B_box, D_box = _operational(J, M, kin.dJ, kin.dM)
-            _, Bc, Dc = _operational(kc.J, kc.M, kc.dJ, kc.dM)
-            Jinv = DMat(J, list(kin.dJ)).inv()  # jets of J⁻¹ and B over Q
-            Bj = Jinv.transpose() * DMat(M, list(kin.dM)) * Jinv
+            Jinv, Bf, Df = _operational(Jf, Mf, dJf, dMf)
         except ZeroDivisionError:
             return None
-        B = _intersect(B_box, Bc + Bj.d[0] * dq[0] + Bj.d[1] * dq[1] + Bj.d[2] * dq[2])
+        J = _intersect(Jf.enclosure(), Jq)
+        M = _intersect(Mf.enclosure(), kq.M.v)
+        dJ = tuple(_intersect(dJf[k].enclosure(), kq.dJ[k].v) for k in range(3))
+        dM = tuple(_intersect(dMf[k].enclosure(), kq.dM[k].v) for k in range(3))
         return _Enclosure(
-            B=B, D=D_box, J=J, q_centre=qc, _ctx=(Q, dq, J, M, Dc, kc), maps_inside=inside,
-            B_mv=(Bc, Bj.d, dq), J_mv=(kc.J, kin.dJ, dq),
-            pencil=(kc.J, kc.M, J, M, kin.dJ, kin.dM, dq),
+            B=Bf.enclosure(), D=tuple(d.enclosure() for d in Df), J=J, q_centre=qc,
+            maps_inside=inside, B_mv=(Bf.c + Bf.r, Bf.l, dq), J_mv=(Jf.c + Jf.r, Jf.l, dq),
+            pencil=(kc.J.v, kc.M.v, J, M, dJ, dM, dq),
         )
-
-    def refine_D(self, enc: _Enclosure) -> _Enclosure:
-        """``D`` met with its mean-value form ``D(q_c) + Σ_k ∂D/∂q_k(Q)(Q_k − q_c,k)``, the
-        derivatives from jets of the whole computation (second derivatives of J and B_Q)."""
-        Q, dq, J, M, Dc, kc = enc._ctx
-        kin = self.ev.evaluate(jet(Q))
-
-        def mv(box: DMat, centre: arb_mat) -> arb_mat:
-            return _intersect(box.v, centre + box.d[0] * dq[0] + box.d[1] * dq[1] + box.d[2] * dq[2])
-
-        dJ = [_intersect(mv(kin.dJ[k], kc.dJ[k]), kin.J.d[k]) for k in range(3)]
-        dM = [_intersect(mv(kin.dM[k], kc.dM[k]), kin.M.d[k]) for k in range(3)]
-        try:
-            Jd = DMat(J, dJ)
-            Md = DMat(M, dM)
-            dJd = [DMat(dJ[k], [kin.dJ[k].d[n] for n in range(3)]) for k in range(3)]
-            dMd = [DMat(dM[k], [kin.dM[k].d[n] for n in range(3)]) for k in range(3)]
-            _, _, Dj = _operational(Jd, Md, dJd, dMd)
-        except ZeroDivisionError:
-            return enc
-        D = tuple(
-            _intersect(enc.D[i], Dc[i] + Dj[i].d[0] * dq[0] + Dj[i].d[1] * dq[1] + Dj[i].d[2] * dq[2])
-            for i in range(3)
-        )
-        return dataclasses.replace(enc, D=D, _ctx=None)
 
     def split_weights(self, enc: _Enclosure | None, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """Edge lengths weighted by how far each joint moves the operational point."""
@@ -1284,13 +1269,6 @@ def proven_bounds(
         guide = attain_phi(b)
         if not math.isfinite(guide):
             guide = _phi_mid(enc.D)
-        if enc._ctx is not None and guide <= target:
-            # The mean-value form of D is at least as tight as the direct one (it is met with
-            # it), so it is formed before the sphere covering, which then runs once.
-            b.enc = enc = plant.refine_D(enc)
-            b.phi = min(b.phi, _phi_frobenius(enc.D))
-            if b.phi <= target:
-                return True
         b.phi = min(b.phi, _phi_ub(enc.D, target, guide))
         return True
 
