@@ -592,15 +592,21 @@ class AMat:
         return AMat(Y, [-(Y * a * Y) for a in self.l], r, self.dq)
 
 
+def _mid(A: arb_mat) -> arb_mat:
+    """The exact midpoint matrix of a ball matrix."""
+    return arb_mat([[A[i, j].mid() for j in range(A.ncols())] for i in range(A.nrows())])
+
+
 def taylor_forms(kc: Kinematics, kq: Kinematics, Q: list, Qc: list) -> tuple:
     r"""First-order forms (:class:`AMat`) of ``J``, ``∂J/∂q_k``, ``B_Q``, ``∂B_Q/∂q_k`` over the box.
 
-    ``kc`` and ``kq`` are :meth:`ChainEvaluator.evaluate` of the jets at the centre ``Qc``
-    and over the box ``Q`` (``kq.dJ[k].d[n]`` encloses ``∂²J/∂q_k∂q_n`` over ``Q``). Taylor's
-    theorem with the Lagrange remainder, entry by entry:
-    ``J(q) = J(q_c) + Σ_k ∂_kJ(q_c) dq_k + ½ Σ_{k,n} ∂²_{kn}J(ξ) dq_k dq_n`` and
-    ``∂_kJ(q) = ∂_kJ(q_c) + Σ_n ∂²_{kn}J(q_c) dq_n + Σ_n (∂²_{kn}J(ξ) − ∂²_{kn}J(q_c)) dq_n``
-    (ξ on the segment from q_c to q, inside Q); likewise for ``B_Q``.
+    ``kc`` is :meth:`ChainEvaluator.evaluate` at the centre ``Qc`` (balls), ``kq`` the same
+    of the jets over the box ``Q`` (``kq.dJ[k].d[n]`` encloses ``H_kn = ∂²J/∂q_k∂q_n`` over
+    ``Q``). Taylor's theorem with the Lagrange remainder, entry by entry (ξ on the segment
+    from q_c to q, inside Q):
+    ``J(q) = J(q_c) + Σ_k ∂_kJ(q_c) dq_k + ½ Σ_{k,n} H_kn(ξ) dq_k dq_n`` and, for any fixed
+    ``G_kn`` (the midpoint of ``H_kn(Q)``: no jets at the centre are needed),
+    ``∂_kJ(q) = ∂_kJ(q_c) + Σ_n G_kn dq_n + Σ_n (H_kn(ξ) − G_kn) dq_n``; likewise for ``B_Q``.
     """
     dq = [Q[k] - Qc[k] for k in range(3)]
     # dq_k dq_n, with dq_k² ∈ [0, max dq_k²] (not the ball product, which would straddle 0)
@@ -613,22 +619,22 @@ def taylor_forms(kc: Kinematics, kq: Kinematics, Q: list, Qc: list) -> tuple:
     def jets(X):  # noqa: ANN001, ANN202 - a matrix that no joint moves has zero derivatives
         return X if isinstance(X, DMat) else DMat(X, [arb_mat(3, 3) for _ in range(3)])
 
-    def forms(Xc: DMat, Xq: DMat, dXc: tuple, dXq: tuple) -> tuple[AMat, list[AMat]]:
-        Xc, Xq = jets(Xc), jets(Xq)
-        dXc, dXq = [jets(x) for x in dXc], [jets(x) for x in dXq]
+    def forms(Xc: arb_mat, dXc: tuple, dXq: tuple) -> tuple[AMat, list[AMat]]:
+        dXq = [jets(x) for x in dXq]
         r0 = arb_mat(3, 3)
         for k in range(3):
             for n in range(3):
                 r0 += dXq[k].d[n] * (prod[k][n] / 2)
-        X = AMat(Xc.v, [dXc[k].v for k in range(3)], r0, dq)
+        X = AMat(Xc, list(dXc), r0, dq)
         dX = []
         for k in range(3):
+            G = [_mid(dXq[k].d[n]) for n in range(3)]
             rk = arb_mat(3, 3)
             for n in range(3):
-                rk += (dXq[k].d[n] - dXc[k].d[n]) * dq[n]
-            dX.append(AMat(dXc[k].v, [dXc[k].d[n] for n in range(3)], rk, dq))
+                rk += (dXq[k].d[n] - G[n]) * dq[n]
+            dX.append(AMat(dXc[k], G, rk, dq))
         return X, dX
 
-    J, dJ = forms(kc.J, kq.J, kc.dJ, kq.dJ)
-    M, dM = forms(kc.M, kq.M, kc.dM, kq.dM)
+    J, dJ = forms(kc.J, kc.dJ, kq.dJ)
+    M, dM = forms(kc.M, kc.dM, kq.dM)
     return J, dJ, M, dM

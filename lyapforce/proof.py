@@ -905,12 +905,12 @@ class _ChainPlant:
         qc = 0.5 * (lo + hi)
         Qc = [arb(float(v)) for v in qc]
         kq = self.ev.evaluate(jet(Q))
-        kc = self.ev.evaluate(jet(Qc))
+        kc = self.ev.evaluate(Qc)
         dq = [Q[k] - Qc[k] for k in range(3)]
         Jq = kq.J.v
         inside = True
         for i in range(3):  # fk(Q) ⊂ fk(q_c) + J(Q)(Q − q_c), met with the direct enclosure
-            p = kc.p[i].v + Jq[i, 0] * dq[0] + Jq[i, 1] * dq[1] + Jq[i, 2] * dq[2]
+            p = kc.p[i] + Jq[i, 0] * dq[0] + Jq[i, 1] * dq[1] + Jq[i, 2] * dq[2]
             if p.overlaps(kq.p[i].v):
                 p = p.intersection(kq.p[i].v)
             if not (up(p) >= self.w_lo[i] and down(p) <= self.w_hi[i]):
@@ -928,7 +928,7 @@ class _ChainPlant:
         return _Enclosure(
             B=Bf.enclosure(), D=tuple(d.enclosure() for d in Df), J=J, q_centre=qc,
             maps_inside=inside, B_mv=(Bf.c + Bf.r, Bf.l, dq), J_mv=(Jf.c + Jf.r, Jf.l, dq),
-            pencil=(kc.J.v, kc.M.v, J, M, dJ, dM, dq),
+            pencil=(kc.J, kc.M, J, M, dJ, dM, dq),
         )
 
     def split_weights(self, enc: _Enclosure | None, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
