@@ -37,7 +37,6 @@ from .errors import RobotModelError
 
 __all__ = [
     "Chain", "chain_from_pinocchio", "ChainEvaluator", "Kinematics", "DNum", "DMat", "jet", "AMat",
-    "taylor_forms",
 ]
 
 Vec = list  # a list of three arb balls
@@ -228,6 +227,8 @@ def _entries_matrix(rows: list[list]):  # noqa: ANN202 - arb_mat or DMat
     try:  # arb entries, the common case: no scan of the entries for jets
         return arb_mat(rows)
     except TypeError:  # "cannot create arb from type DNum"
+        if any(isinstance(x, AMat) for row in rows for x in row):
+            return _amat_from_entries(rows)
         if not any(isinstance(x, DNum) for row in rows for x in row):
             raise
     v = arb_mat([[x.v if isinstance(x, DNum) else x for x in row] for row in rows])
@@ -540,44 +541,104 @@ class AMat:
     independently. Fields hold ``arb_mat`` or ``arb`` (entries, for scalar factors).
     """
 
-    __slots__ = ("c", "l", "r", "dq")
+    __slots__ = ("c", "l", "r", "dq", "_dev")
 
     def __init__(self, c, l: list, r, dq: list) -> None:  # noqa: ANN001, E741
         self.c = c
         self.l = l
         self.r = r
         self.dq = dq
+        self._dev = None
+
+    @staticmethod
+    def variables(qc: list, Q: list) -> list[AMat]:
+        """The joint coordinates ``q_k = q_{c,k} + dq_k`` over the box ``Q`` (centre ``qc``)."""
+        dq = [Q[k] - qc[k] for k in range(3)]
+        return [
+            AMat(qc[i], [arb(1) if k == i else arb(0) for k in range(3)], arb(0), dq)
+            for i in range(3)
+        ]
 
     def dev(self):  # noqa: ANN201
         """A ball enclosing ``X(q) − X_c`` over the box."""
-        return self.l[0] * self.dq[0] + self.l[1] * self.dq[1] + self.l[2] * self.dq[2] + self.r
+        if self._dev is None:
+            self._dev = self.l[0] * self.dq[0] + self.l[1] * self.dq[1] + self.l[2] * self.dq[2] + self.r
+        return self._dev
 
     def enclosure(self):  # noqa: ANN201
         """A ball enclosing ``X(q)`` for every q in the box."""
         return self.c + self.dev()
 
+    def nrows(self) -> int:
+        return self.c.nrows()
+
+    def ncols(self) -> int:
+        return self.c.ncols()
+
     def __getitem__(self, ij) -> AMat:  # noqa: ANN001
         return AMat(self.c[ij], [a[ij] for a in self.l], self.r[ij], self.dq)
 
-    def __add__(self, o: AMat) -> AMat:
-        return AMat(self.c + o.c, [a + b for a, b in zip(self.l, o.l, strict=True)], self.r + o.r, self.dq)
+    def __setitem__(self, ij, x) -> None:  # noqa: ANN001
+        # copy first: the fields may be shared with the forms this one was made from
+        self.c, self.r = arb_mat(self.c), arb_mat(self.r)
+        self.l = [arb_mat(a) for a in self.l]
+        self._dev = None
+        if isinstance(x, AMat):
+            self.c[ij], self.r[ij] = x.c, x.r
+            for a, b in zip(self.l, x.l, strict=True):
+                a[ij] = b
+        else:
+            self.c[ij], self.r[ij] = x, 0
+            for a in self.l:
+                a[ij] = 0
 
-    def __sub__(self, o: AMat) -> AMat:
-        return AMat(self.c - o.c, [a - b for a, b in zip(self.l, o.l, strict=True)], self.r - o.r, self.dq)
+    def __add__(self, o) -> AMat:  # noqa: ANN001
+        if isinstance(o, AMat):
+            return AMat(self.c + o.c, [a + b for a, b in zip(self.l, o.l, strict=True)], self.r + o.r, self.dq)
+        return AMat(self.c + o, self.l, self.r, self.dq)
+
+    __radd__ = __add__
+
+    def __sub__(self, o) -> AMat:  # noqa: ANN001
+        if isinstance(o, AMat):
+            return AMat(self.c - o.c, [a - b for a, b in zip(self.l, o.l, strict=True)], self.r - o.r, self.dq)
+        return AMat(self.c - o, self.l, self.r, self.dq)
+
+    def __rsub__(self, o) -> AMat:  # noqa: ANN001
+        return AMat(o - self.c, [-a for a in self.l], -self.r, self.dq)
 
     def __neg__(self) -> AMat:
         return AMat(-self.c, [-a for a in self.l], -self.r, self.dq)
 
-    def __mul__(self, o: AMat) -> AMat:
-        if not isinstance(o, AMat):
-            return NotImplemented
+    def __mul__(self, o) -> AMat:  # noqa: ANN001
+        if not isinstance(o, AMat):  # a constant (ball, ball matrix or float): exact scaling
+            return AMat(self.c * o, [a * o for a in self.l], self.r * o, self.dq)
         c = self.c * o.c
         l = [self.c * b + a * o.c for a, b in zip(self.l, o.l, strict=True)]  # noqa: E741
         r = self.c * o.r + self.r * o.c + self.dev() * o.dev()
         return AMat(c, l, r, self.dq)
 
+    def __rmul__(self, o) -> AMat:  # noqa: ANN001
+        return AMat(o * self.c, [o * a for a in self.l], o * self.r, self.dq)
+
+    def __truediv__(self, o) -> AMat:  # noqa: ANN001 - by a constant only
+        return AMat(self.c / o, [a / o for a in self.l], self.r / o, self.dq)
+
     def transpose(self) -> AMat:
         return AMat(self.c.transpose(), [a.transpose() for a in self.l], self.r.transpose(), self.dq)
+
+    def sin_cos(self) -> tuple[AMat, AMat]:
+        r"""``sin x, cos x`` of a scalar form: ``sin(x_c + t) = sin x_c + t cos x_c − ½ t² sin ξ``
+        (likewise cos) with ``t = x − x_c`` enclosed by ``dev``, ``t² ∈ [0, max t²]`` and
+        ``sin ξ, cos ξ`` by the enclosure of x."""
+        s, c = self.c.sin_cos()
+        t = self.dev()
+        h = t.abs_upper()
+        t2 = arb(0).union(h * h) / 2
+        sX, cX = (self.c + t).sin_cos()
+        sin = AMat(s, [c * a for a in self.l], c * self.r - sX * t2, self.dq)
+        cos = AMat(c, [-(s * a) for a in self.l], -(s * self.r) - cX * t2, self.dq)
+        return sin, cos
 
     def inv(self) -> AMat:
         r"""Inverse, with ``Y = X_c^{-1}`` and ``E = Y (X − X_c)``:
@@ -592,49 +653,17 @@ class AMat:
         return AMat(Y, [-(Y * a * Y) for a in self.l], r, self.dq)
 
 
-def _mid(A: arb_mat) -> arb_mat:
-    """The exact midpoint matrix of a ball matrix."""
-    return arb_mat([[A[i, j].mid() for j in range(A.ncols())] for i in range(A.nrows())])
+def _amat_from_entries(rows: list[list]) -> AMat:
+    """A matrix form from scalar forms and constant entries."""
+    dq = next(x.dq for row in rows for x in row if isinstance(x, AMat))
+    zero = arb(0)
 
+    def part(f) -> arb_mat:  # noqa: ANN001
+        return arb_mat([[f(x) for x in row] for row in rows])
 
-def taylor_forms(kc: Kinematics, kq: Kinematics, Q: list, Qc: list) -> tuple:
-    r"""First-order forms (:class:`AMat`) of ``J``, ``∂J/∂q_k``, ``B_Q``, ``∂B_Q/∂q_k`` over the box.
-
-    ``kc`` is :meth:`ChainEvaluator.evaluate` at the centre ``Qc`` (balls), ``kq`` the same
-    of the jets over the box ``Q`` (``kq.dJ[k].d[n]`` encloses ``H_kn = ∂²J/∂q_k∂q_n`` over
-    ``Q``). Taylor's theorem with the Lagrange remainder, entry by entry (ξ on the segment
-    from q_c to q, inside Q):
-    ``J(q) = J(q_c) + Σ_k ∂_kJ(q_c) dq_k + ½ Σ_{k,n} H_kn(ξ) dq_k dq_n`` and, for any fixed
-    ``G_kn`` (the midpoint of ``H_kn(Q)``: no jets at the centre are needed),
-    ``∂_kJ(q) = ∂_kJ(q_c) + Σ_n G_kn dq_n + Σ_n (H_kn(ξ) − G_kn) dq_n``; likewise for ``B_Q``.
-    """
-    dq = [Q[k] - Qc[k] for k in range(3)]
-    # dq_k dq_n, with dq_k² ∈ [0, max dq_k²] (not the ball product, which would straddle 0)
-    sq = []
-    for k in range(3):
-        h = dq[k].abs_upper()
-        sq.append(arb(0).union(h * h))
-    prod = [[sq[k] if k == n else dq[k] * dq[n] for n in range(3)] for k in range(3)]
-
-    def jets(X):  # noqa: ANN001, ANN202 - a matrix that no joint moves has zero derivatives
-        return X if isinstance(X, DMat) else DMat(X, [arb_mat(3, 3) for _ in range(3)])
-
-    def forms(Xc: arb_mat, dXc: tuple, dXq: tuple) -> tuple[AMat, list[AMat]]:
-        dXq = [jets(x) for x in dXq]
-        r0 = arb_mat(3, 3)
-        for k in range(3):
-            for n in range(3):
-                r0 += dXq[k].d[n] * (prod[k][n] / 2)
-        X = AMat(Xc, list(dXc), r0, dq)
-        dX = []
-        for k in range(3):
-            G = [_mid(dXq[k].d[n]) for n in range(3)]
-            rk = arb_mat(3, 3)
-            for n in range(3):
-                rk += (dXq[k].d[n] - G[n]) * dq[n]
-            dX.append(AMat(dXc[k], G, rk, dq))
-        return X, dX
-
-    J, dJ = forms(kc.J, kc.dJ, kq.dJ)
-    M, dM = forms(kc.M, kc.dM, kq.dM)
-    return J, dJ, M, dM
+    return AMat(
+        part(lambda x: x.c if isinstance(x, AMat) else x),
+        [part(lambda x, k=k: x.l[k] if isinstance(x, AMat) else zero) for k in range(3)],
+        part(lambda x: x.r if isinstance(x, AMat) else zero),
+        dq,
+    )

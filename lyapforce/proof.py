@@ -23,21 +23,22 @@ The proof, for a Pinocchio arm on one IK branch over the workspace box ``W``:
    Gauss-Seidel step on the mean-value form of the forward kinematics); a box left empty,
    or whose forward-kinematics enclosure misses ``W``, holds no point of the image and is
    dropped.
-   On the others, ``J``, ``∂J/∂q``, ``B_Q``, ``∂B_Q/∂q`` are enclosed from the Pinocchio
-   model's own parameters (:mod:`lyapforce._intervals`), with their second derivatives
-   over the box from forward-mode jets (:class:`lyapforce._intervals.DNum`), as Taylor
-   forms about the box centre: value and gradient at ``q_c`` plus a Lagrange remainder,
-   ``F(q) ∈ F(q_c) + Σ_k ∂_kF(q_c) dq_k + ½ Σ_{k,n} ∂²_{kn}F(Q) dq_k dq_n``. Then
-   ``B = J^{-T} B_Q J^{-1}`` (3a) and ``D_i = ∂B/∂x_i`` (the formula of
-   :mod:`lyapforce.robots`) are formed in first-order arithmetic on such forms
-   (:class:`lyapforce._intervals.AMat`): linear parts exact, products' second-order terms
-   and the inverse's ``E²(I + E)^{-1}`` (``E = J(q_c)^{-1}(J − J(q_c))``) in a remainder.
-   Unlike the interval inverse of J over the box, whose every occurrence would vary
-   independently, this keeps the cancellation between the large first-order terms of
-   ``D``: measured on UR5 joint boxes of half-width 0.02 rad, the radius of ``D`` fell
-   from 143 to 37 kg (its actual half-spread: 6) and that of ``B`` from 5.8 to 1.1 kg
-   (0.6). The enclosures are tight to first order. Boxes straddling the boundary of ``W`` also cover
-   configurations just outside it, which only makes the bounds safer.
+   On the others, the whole computation — forward kinematics, ``J``, ``∂J/∂q``, ``B_Q``,
+   ``∂B_Q/∂q`` from the Pinocchio model's own parameters (:mod:`lyapforce._intervals`),
+   then ``B = J^{-T} B_Q J^{-1}`` (3a) and ``D_i = ∂B/∂x_i`` (the formula of
+   :mod:`lyapforce.robots`) — runs in first-order forms about the box centre
+   (:class:`lyapforce._intervals.AMat`): each quantity is its value and gradient at
+   ``q_c``, exact up to rounding, plus a ball remainder of second order in the box size,
+   ``F(q) ∈ F(q_c) + Σ_k ∂_kF(q_c) dq_k + r_F``. Products put only second-order terms into
+   the remainder, ``sin``/``cos`` their Lagrange remainders, and the inverse of J is
+   expanded about ``J(q_c)^{-1}`` (``E = J(q_c)^{-1}(J − J(q_c))``,
+   ``J^{-1} = (I − E + E²(I + E)^{-1}) J(q_c)^{-1}``). Unlike the interval inverse of J
+   over the box, whose every occurrence would vary independently, this keeps the
+   cancellation between the large first-order terms of ``D``: measured on UR5 joint boxes of
+   half-width 0.02 rad, the largest radius of an entry of ``D`` fell from 143 to 27 kg/m
+   (the entries' actual half-spread: 6) and of ``B`` from 5.8 to 1.5 kg (0.6). Boxes
+   straddling the boundary of ``W`` also cover configurations just outside it, which only
+   makes the bounds safer.
 3. **Eigenvalues and norms, bounded.** For a ball matrix with midpoint ``S`` and radius
    ``R``, Weyl's inequality ``λ(S) − ‖R‖₂ ≤ λ(B) ≤ λ(S) + ‖R‖₂`` with
    ``‖R‖₂ ≤ min(‖R‖_F, max row sum)``; the midpoint's eigenvalues are computed in floating
@@ -106,7 +107,7 @@ import numpy as np
 from flint import arb, arb_mat
 
 from . import tolerances as tol_mod
-from ._intervals import ChainEvaluator, chain_from_pinocchio, down, hull, jet, taylor_forms, up
+from ._intervals import AMat, ChainEvaluator, chain_from_pinocchio, down, hull, up
 from .bounds import BoundsResult, compute_bounds, phi_unit
 from .errors import (
     ProofBudgetError,
@@ -685,6 +686,11 @@ def _operational(J: arb_mat, M: arb_mat, dJ, dM) -> tuple[arb_mat, arb_mat, tupl
     return Jinv, B, tuple(D)
 
 
+def _whole(X) -> arb_mat:  # noqa: ANN001
+    """The enclosure over the box of a form (or a constant matrix: one no joint moves)."""
+    return X.enclosure() if isinstance(X, AMat) else X
+
+
 class _ChainPlant:
     """A Pinocchio 3-joint arm on one IK branch, searched in joint space.
 
@@ -893,42 +899,35 @@ class _ChainPlant:
         """Enclosures over the joint box, ``"outside"`` if it misses the workspace, None if
         some Jacobian in it may be singular.
 
-        ``J``, ``B`` and ``D_i = ∂B/∂x_i`` are formed in first-order forms
-        (:class:`lyapforce._intervals.AMat`): value and gradient at the centre, exact, plus a
-        remainder of second order in the box size, from the Taylor forms of ``J``, ``∂J/∂q``,
-        ``B_Q``, ``∂B_Q/∂q`` (:func:`lyapforce._intervals.taylor_forms`, second derivatives
-        over the box from jets). The inverse of J is the form's own (expanded about the
-        centre's inverse), never the interval inverse over the box, so the large first-order
-        terms of ``D`` cancel as they do at a point.
+        Everything is evaluated in first-order forms over the box
+        (:class:`lyapforce._intervals.AMat`, see the module docstring): the enclosures of
+        ``p``, ``J``, ``B``, ``D`` are those forms' ranges, and ``B_mv``/``J_mv`` keep their
+        exact linear parts for the eigenvalue and singular-value bounds.
         """
         Q = [hull(lo[i], hi[i]) for i in range(3)]
         qc = 0.5 * (lo + hi)
         Qc = [arb(float(v)) for v in qc]
-        kq = self.ev.evaluate(jet(Q))
-        kc = self.ev.evaluate(Qc)
-        dq = [Q[k] - Qc[k] for k in range(3)]
-        Jq = kq.J.v
+        kin = self.ev.evaluate(AMat.variables(Qc, Q))
         inside = True
-        for i in range(3):  # fk(Q) ⊂ fk(q_c) + J(Q)(Q − q_c), met with the direct enclosure
-            p = kc.p[i] + Jq[i, 0] * dq[0] + Jq[i, 1] * dq[1] + Jq[i, 2] * dq[2]
-            if p.overlaps(kq.p[i].v):
-                p = p.intersection(kq.p[i].v)
+        for i in range(3):
+            p = kin.p[i].enclosure()
             if not (up(p) >= self.w_lo[i] and down(p) <= self.w_hi[i]):
                 return "outside"
             inside = inside and down(p) >= self.w_lo[i] and up(p) <= self.w_hi[i]
-        Jf, dJf, Mf, dMf = taylor_forms(kc, kq, Q, Qc)
+        Jf, Mf = kin.J, kin.M
         try:
-            Jinv, Bf, Df = _operational(Jf, Mf, dJf, dMf)
+            Jinv, Bf, Df = _operational(Jf, Mf, kin.dJ, kin.dM)
         except ZeroDivisionError:
             return None
-        J = _intersect(Jf.enclosure(), Jq)
-        M = _intersect(Mf.enclosure(), kq.M.v)
-        dJ = tuple(_intersect(dJf[k].enclosure(), kq.dJ[k].v) for k in range(3))
-        dM = tuple(_intersect(dMf[k].enclosure(), kq.dM[k].v) for k in range(3))
+        dq = Jf.dq
+        J, M = Jf.enclosure(), Mf.enclosure()
+        dJ = tuple(_whole(d) for d in kin.dJ)
+        dM = tuple(_whole(d) for d in kin.dM)
+        pencil = (Jf.c, Mf.c, J, M, dJ, dM, dq)
         return _Enclosure(
             B=Bf.enclosure(), D=tuple(d.enclosure() for d in Df), J=J, q_centre=qc,
             maps_inside=inside, B_mv=(Bf.c + Bf.r, Bf.l, dq), J_mv=(Jf.c + Jf.r, Jf.l, dq),
-            pencil=(kc.J, kc.M, J, M, dJ, dM, dq),
+            pencil=pencil,
         )
 
     def split_weights(self, enc: _Enclosure | None, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
