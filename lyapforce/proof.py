@@ -489,29 +489,26 @@ def _pencil_bounds(
 
     ``λ_min(B) > μ`` iff ``B_Q − μ JᵀJ ≻ 0`` and ``λ_max(B) < μ`` iff ``μ JᵀJ − B_Q ≻ 0``
     (congruence by J, Sylvester's law of inertia). These matrices are polynomials in ``J``
-    and ``B_Q``, so their mean-value enclosures over the joint box (slopes
-    ``∂B_Q/∂q_n − μ(∂J/∂q_nᵀ J + Jᵀ ∂J/∂q_n)``) avoid the interval inverse of J, whose
-    overestimation dominates otherwise. ``targets`` (the values the search needs) are tried
+    and ``B_Q``: ``gen = (J, B_Q)`` are their first-order forms over the joint box
+    (:class:`lyapforce._intervals.AMat`), so ``B_Q − μ JᵀJ`` is formed with its exact linear
+    part and a second-order remainder, free of the inverse of J, and its eigenvalues bounded
+    by :func:`_eig_bounds_mv`. ``targets`` (the values the search needs) are tried
     first, then a few bisection steps towards the centre's eigenvalues; the sharpest proved
     ``μ`` is kept (on a box that must be split anyway these steps do not change the search's
     outcome, but they keep the bounds reported when a budget runs out tight: measured on the
     default UR5 box, λ_m's gap after 10 000 boxes was 143 % with them and 440 % without).
     """
-    Jc, Mc, J, M, dJ, dM, dq = gen
+    Jf, Mf = gen
     S, _ = _sym_parts(centre_B)
     if not np.all(np.isfinite(S)):
         return lam_lo, lam_hi
     w = np.linalg.eigvalsh(S)
-    JtJ_c = Jc.transpose() * Jc
-    JtJ = J.transpose() * J
-    dJtJ = [dJ[n].transpose() * J + J.transpose() * dJ[n] for n in range(3)]
+    JtJ = Jf.transpose() * Jf
 
     def positive(mu: float, sign: float) -> bool:
-        m = arb(mu)
-        Ac = (Mc - JtJ_c * m) * sign
-        An = [(dM[n] - dJtJ[n] * m) * sign for n in range(3)]
-        Ab = (M - JtJ * m) * sign
-        lo, _ = _eig_bounds_mv(Ab, Ac, An, dq, direct=False)
+        A = (Mf - JtJ * arb(mu)) * arb(sign)
+        Ab = A.enclosure()
+        lo, _ = _eig_bounds_mv(Ab, A.c + A.r, A.l, A.dq, direct=False)
         return lo > 0.0 or _eig_bounds(Ab)[0] > 0.0  # the direct bound only when needed
 
     def sharpen(bound: float, est: float, target: float, sign: float) -> float:
@@ -653,7 +650,7 @@ class _Enclosure:
     q_centre: np.ndarray  # float, for reports and attained values
     B_mv: tuple | None = None  # (centre, slopes, steps): B ∈ centre + Σ slopes_n steps_n
     J_mv: tuple | None = None
-    pencil: tuple | None = None  # (J_c, B_Q,c, J, B_Q, ∂J/∂q, ∂B_Q/∂q, steps) for _pencil_bounds
+    pencil: tuple | None = None  # first-order forms (J, B_Q) for _pencil_bounds
     maps_inside: bool = False  # fk of the whole box is proved to lie in W
 
 
@@ -684,11 +681,6 @@ def _operational(J: arb_mat, M: arb_mat, dJ, dM) -> tuple[arb_mat, arb_mat, tupl
         K = B * dJx * Jinv
         D.append(Jit * dMx * Jinv - K - K.transpose())
     return Jinv, B, tuple(D)
-
-
-def _whole(X) -> arb_mat:  # noqa: ANN001
-    """The enclosure over the box of a form (or a constant matrix: one no joint moves)."""
-    return X.enclosure() if isinstance(X, AMat) else X
 
 
 class _ChainPlant:
@@ -920,10 +912,8 @@ class _ChainPlant:
         except ZeroDivisionError:
             return None
         dq = Jf.dq
-        J, M = Jf.enclosure(), Mf.enclosure()
-        dJ = tuple(_whole(d) for d in kin.dJ)
-        dM = tuple(_whole(d) for d in kin.dM)
-        pencil = (Jf.c, Mf.c, J, M, dJ, dM, dq)
+        J = Jf.enclosure()
+        pencil = (Jf, Mf)
         return _Enclosure(
             B=Bf.enclosure(), D=tuple(d.enclosure() for d in Df), J=J, q_centre=qc,
             maps_inside=inside, B_mv=(Bf.c + Bf.r, Bf.l, dq), J_mv=(Jf.c + Jf.r, Jf.l, dq),
