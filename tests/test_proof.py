@@ -18,7 +18,7 @@ from flint import arb, arb_mat
 
 from lyapforce import proof
 from lyapforce import spec as _spec
-from lyapforce._intervals import ChainEvaluator, chain_from_pinocchio, jet
+from lyapforce._intervals import AMat, ChainEvaluator, chain_from_pinocchio, hull, jet
 from lyapforce.bounds import compute_bounds, phi_unit
 from lyapforce.errors import LyapforceError, SingularWorkspaceError, SpecError
 from lyapforce.robots import BRANCHES, SUGGESTED_WORKSPACES, PointRobot, panda, puma560, ur5
@@ -153,6 +153,84 @@ def test_interval_model_encloses_points_of_a_box(arms):
             for i in range(3):
                 for j in range(3):
                     assert A[i, j].contains(arb(float(ref[i, j])))
+
+
+#: Relative tolerance of the central differences (step 1e-6 rad) that check the float ∂B/∂x.
+FD_RTOL = 1e-5
+
+
+def _ball_rad(A) -> np.ndarray:  # noqa: ANN001
+    return np.array([[float(A[i, j].rad()) for j in range(3)] for i in range(3)])
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda", "puma560"])
+def test_first_order_forms_enclose_dB_dx_and_beat_the_interval_inverse(arms, name):
+    """Over joint boxes, the first-order forms' ``B`` and ``D_i = ∂B/∂x_i`` contain Pinocchio's
+    values at random points of the box (checked against central differences of B), and ``D``
+    is tighter than the direct ball evaluation with the interval inverse of J."""
+    robot = arms[name]
+    centre = _centre(name, robot)
+    branch = _reachable(robot, centre)[0]
+    q_c = robot.ik(centre, branch=branch)
+    plant = proof._ChainPlant(robot, branch, centre - 0.05, centre + 0.05)
+    rng = np.random.default_rng(11)
+    for h in (0.003, 0.01, 0.02):
+        lo, hi = q_c - h, q_c + h
+        enc = plant.enclose(lo, hi)
+        assert isinstance(enc, proof._Enclosure)
+        for _ in range(15):
+            q = lo + (hi - lo) * rng.random(3)
+            _J, Jinv, B, dB, _ = robot._point_data(q)
+            # the reference itself: ∂B/∂x_i = Σ_k ∂B/∂q_k (J⁻¹)_ki by central differences
+            eps = 1e-6
+            dBq = [(robot.operational(q + eps * e).B - robot.operational(q - eps * e).B) / (2 * eps)
+                   for e in np.eye(3)]
+            fd = np.einsum("kab,ki->iab", np.array(dBq), Jinv)
+            assert np.allclose(fd, dB, rtol=0, atol=FD_RTOL * np.abs(dB).max())
+            for i in range(3):
+                for a in range(3):
+                    for b in range(3):
+                        tol = SAMPLE_RTOL * abs(dB).max()
+                        assert enc.D[i][a, b].overlaps(arb(float(dB[i, a, b]), tol))
+                        if i == 0:
+                            assert enc.B[a, b].overlaps(arb(float(B[a, b]), SAMPLE_RTOL * abs(B).max()))
+        # the former enclosure: balls over the box, then the interval inverse of J
+        k = plant.ev.evaluate([hull(float(lo[i]), float(hi[i])) for i in range(3)])
+        try:
+            _, _, D_old = proof._operational(k.J, k.M, k.dJ, k.dM)
+        except ZeroDivisionError:
+            continue  # the interval inverse fails outright: nothing to compare
+        for i in range(3):
+            new, old = _ball_rad(enc.D[i]), _ball_rad(D_old[i])
+            assert new.max() <= old.max() and new.sum() <= old.sum()
+
+
+def test_first_order_remainders_hold_at_points(arms):
+    """Each first-order form's remainder contains ``F(q) − F(q_c) − Σ_k L_k (q_k − q_c,k)`` at
+    points of the box (corners included) for F = J⁻¹, B and ∂B/∂x_i: the second-order part,
+    which a value-only check would hide inside the wider first-order range."""
+    robot = arms["ur5"]
+    q_c = np.array([-0.4, -1.2, 1.9])
+    plant = proof._ChainPlant(robot, NAMED_BRANCHES[0], np.zeros(3), np.ones(3))
+    h = 0.03
+    Q = [hull(float(v - h), float(v + h)) for v in q_c]
+    Qc = [arb(float(v)) for v in q_c]
+    kin = plant.ev.evaluate(AMat.variables(Qc, Q))
+    Jinv, B, D = proof._operational(kin.J, kin.M, kin.dJ, kin.dM)
+    rng = np.random.default_rng(13)
+    pts = [q_c + h * (2 * np.array(c) - 1) for c in np.ndindex(2, 2, 2)] + [
+        q_c + h * (2 * rng.random(3) - 1) for _ in range(10)
+    ]
+    for q in pts:
+        _J, Jinv_f, B_f, dB_f, _ = robot._point_data(q)
+        dq = q - q_c
+        for F, ref in [(Jinv, Jinv_f), (B, B_f)] + [(D[i], dB_f[i]) for i in range(3)]:
+            for a in range(3):
+                for b in range(3):
+                    lin = float(F.c[a, b].mid()) + sum(float(F.l[k][a, b].mid()) * dq[k] for k in range(3))
+                    rem = F.r[a, b]
+                    slack = SAMPLE_RTOL * max(1.0, abs(float(ref[a, b])))
+                    assert rem.overlaps(arb(float(ref[a, b]) - lin, slack)), (a, b)
 
 
 def test_eigenvalue_and_phi_bounds_enclose_members():
