@@ -36,7 +36,7 @@ from flint import arb, arb_mat
 from .errors import RobotModelError
 
 __all__ = [
-    "Chain", "chain_from_pinocchio", "ChainEvaluator", "Kinematics", "DNum", "DMat", "jet", "AMat",
+    "Chain", "chain_from_pinocchio", "ChainEvaluator", "Kinematics", "DNum", "DMat", "jet", "QMat",
 ]
 
 Vec = list  # a list of three arb balls
@@ -227,8 +227,8 @@ def _entries_matrix(rows: list[list]):  # noqa: ANN202 - arb_mat or DMat
     try:  # arb entries, the common case: no scan of the entries for jets
         return arb_mat(rows)
     except TypeError:  # "cannot create arb from type DNum"
-        if any(isinstance(x, AMat) for row in rows for x in row):
-            return _amat_from_entries(rows)
+        if any(isinstance(x, QMat) for row in rows for x in row):
+            return _qmat_from_entries(rows)
         if not any(isinstance(x, DNum) for row in rows for x in row):
             raise
     v = arb_mat([[x.v if isinstance(x, DNum) else x for x in row] for row in rows])
@@ -522,52 +522,85 @@ def _np_skew(a: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
-# --------------------------------------------------------------------------- first-order forms
-class AMat:
-    r"""A ball matrix (or ball) ``X`` over a joint box as a first-order form with a remainder.
+# --------------------------------------------------------------------------- second-order forms
+_PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))  # (k, n), k ≤ n
 
-    For every ``q`` in the box ``Q`` (``dq = q − q_c``, each ``dq_k`` the ball ``Q_k − q_{c,k}``)
+
+class QMat:
+    r"""A ball matrix (or ball) over a joint box as a second-order form with a remainder.
+
+    For every ``q`` in the box (``dq = q − q_c``)
 
     .. math::
 
-        X(q) = X_c + \sum_k L_k\, dq_k + \rho(q),\qquad X_c \in c,\ L_k \in l_k,\ \rho(q) \in r,
+        X(q) = X_c + \sum_k L_k\, dq_k + \sum_{k \le n} P_{kn}\, dq_k dq_n + \rho(q),
 
-    with ``X_c`` and ``L_k`` fixed (exact) values — the value and gradient at ``q_c`` — held in
-    thin balls, and the remainder ``ρ`` of second order in the box size. Sums and products
-    propagate the linear part exactly (up to rounding) and put only second-order terms into
-    the remainder, ``(XY)`` having remainder ``c_X r_Y + r_X c_Y + dev_X dev_Y`` with
-    ``dev = Σ_k l_k dq_k + r ∋ X(q) − X_c``: cancellation between large first-order terms is
-    kept, unlike in plain interval arithmetic, where each occurrence of a quantity varies
-    independently. Fields hold ``arb_mat`` or ``arb`` (entries, for scalar factors).
+    with ``X_c``, ``L_k``, ``P_kn`` fixed (exact) values held in thin balls ``c``, ``l``, ``p``
+    (the Taylor coefficients at ``q_c``) and ``ρ(q) ∈ r`` of third order in the box size.
+    Products keep the second-order cross terms
+    ``L_X L_Y`` exactly, so that the second-order terms cancel as they do at a point, and put
+    only third-order terms into the remainder; ``sin``/``cos`` carry their third-order
+    Lagrange remainders and the inverse ``(I + E)^{-1} = I − E + E² − E³(I + E)^{-1}``.
+    ``dq_k dq_n`` is enclosed as the ball product for ``k ≠ n`` and as ``[0, max dq_k²]``
+    for ``k = n``.
     """
 
-    __slots__ = ("c", "l", "r", "dq", "_dev")
+    __slots__ = ("c", "l", "p", "r", "ctx", "_lin", "_quad", "_dev")
 
-    def __init__(self, c, l: list, r, dq: list) -> None:  # noqa: ANN001, E741
-        self.c = c
-        self.l = l
-        self.r = r
-        self.dq = dq
-        self._dev = None
+    def __init__(self, c, l: list, p: list, r, ctx: tuple) -> None:  # noqa: ANN001, E741
+        self.c, self.l, self.p, self.r, self.ctx = c, l, p, r, ctx
+        self._lin = self._quad = self._dev = None
+
+    @property
+    def dq(self) -> list:
+        return self.ctx[0]
 
     @staticmethod
-    def variables(qc: list, Q: list) -> list[AMat]:
+    def variables(qc: list, Q: list) -> list[QMat]:
         """The joint coordinates ``q_k = q_{c,k} + dq_k`` over the box ``Q`` (centre ``qc``)."""
         dq = [Q[k] - qc[k] for k in range(3)]
+        w = []
+        for k, n in _PAIRS:
+            if k == n:
+                h = dq[k].abs_upper()
+                w.append(arb(0).union(h * h))
+            else:
+                w.append(dq[k] * dq[n])
+        ctx = (dq, w)
+        zero = arb(0)
         return [
-            AMat(qc[i], [arb(1) if k == i else arb(0) for k in range(3)], arb(0), dq)
+            QMat(qc[i], [arb(1) if k == i else zero for k in range(3)], [zero] * 6, zero, ctx)
             for i in range(3)
         ]
+
+    def lin(self):  # noqa: ANN201
+        if self._lin is None:
+            dq = self.ctx[0]
+            self._lin = self.l[0] * dq[0] + self.l[1] * dq[1] + self.l[2] * dq[2]
+        return self._lin
+
+    def quad(self):  # noqa: ANN201
+        if self._quad is None:
+            w = self.ctx[1]
+            q = self.p[0] * w[0]
+            for j in range(1, 6):
+                q = q + self.p[j] * w[j]
+            self._quad = q
+        return self._quad
 
     def dev(self):  # noqa: ANN201
         """A ball enclosing ``X(q) − X_c`` over the box."""
         if self._dev is None:
-            self._dev = self.l[0] * self.dq[0] + self.l[1] * self.dq[1] + self.l[2] * self.dq[2] + self.r
+            self._dev = self.lin() + self.quad() + self.r
         return self._dev
 
     def enclosure(self):  # noqa: ANN201
         """A ball enclosing ``X(q)`` for every q in the box."""
         return self.c + self.dev()
+
+    def mv_centre(self):  # noqa: ANN201
+        """``C`` with ``X(q) ∈ C + Σ_k L_k dq_k`` over the box (a mean-value-like form)."""
+        return self.c + self.quad() + self.r
 
     def nrows(self) -> int:
         return self.c.nrows()
@@ -575,95 +608,131 @@ class AMat:
     def ncols(self) -> int:
         return self.c.ncols()
 
-    def __getitem__(self, ij) -> AMat:  # noqa: ANN001
-        return AMat(self.c[ij], [a[ij] for a in self.l], self.r[ij], self.dq)
+    def _new(self, c, l, p, r) -> QMat:  # noqa: ANN001, E741
+        return QMat(c, l, p, r, self.ctx)
+
+    def __getitem__(self, ij) -> QMat:  # noqa: ANN001
+        return self._new(self.c[ij], [a[ij] for a in self.l], [a[ij] for a in self.p], self.r[ij])
 
     def __setitem__(self, ij, x) -> None:  # noqa: ANN001
-        # copy first: the fields may be shared with the forms this one was made from
         self.c, self.r = arb_mat(self.c), arb_mat(self.r)
         self.l = [arb_mat(a) for a in self.l]
-        self._dev = None
-        if isinstance(x, AMat):
+        self.p = [arb_mat(a) for a in self.p]
+        self._lin = self._quad = self._dev = None
+        if isinstance(x, QMat):
             self.c[ij], self.r[ij] = x.c, x.r
             for a, b in zip(self.l, x.l, strict=True):
                 a[ij] = b
+            for a, b in zip(self.p, x.p, strict=True):
+                a[ij] = b
         else:
             self.c[ij], self.r[ij] = x, 0
-            for a in self.l:
+            for a in self.l + self.p:
                 a[ij] = 0
 
-    def __add__(self, o) -> AMat:  # noqa: ANN001
-        if isinstance(o, AMat):
-            return AMat(self.c + o.c, [a + b for a, b in zip(self.l, o.l, strict=True)], self.r + o.r, self.dq)
-        return AMat(self.c + o, self.l, self.r, self.dq)
+    def __add__(self, o) -> QMat:  # noqa: ANN001
+        if isinstance(o, QMat):
+            return self._new(self.c + o.c, [a + b for a, b in zip(self.l, o.l, strict=True)],
+                             [a + b for a, b in zip(self.p, o.p, strict=True)], self.r + o.r)
+        return self._new(self.c + o, self.l, self.p, self.r)
 
     __radd__ = __add__
 
-    def __sub__(self, o) -> AMat:  # noqa: ANN001
-        if isinstance(o, AMat):
-            return AMat(self.c - o.c, [a - b for a, b in zip(self.l, o.l, strict=True)], self.r - o.r, self.dq)
-        return AMat(self.c - o, self.l, self.r, self.dq)
+    def __sub__(self, o) -> QMat:  # noqa: ANN001
+        if isinstance(o, QMat):
+            return self._new(self.c - o.c, [a - b for a, b in zip(self.l, o.l, strict=True)],
+                             [a - b for a, b in zip(self.p, o.p, strict=True)], self.r - o.r)
+        return self._new(self.c - o, self.l, self.p, self.r)
 
-    def __rsub__(self, o) -> AMat:  # noqa: ANN001
-        return AMat(o - self.c, [-a for a in self.l], -self.r, self.dq)
+    def __rsub__(self, o) -> QMat:  # noqa: ANN001
+        return self._new(o - self.c, [-a for a in self.l], [-a for a in self.p], -self.r)
 
-    def __neg__(self) -> AMat:
-        return AMat(-self.c, [-a for a in self.l], -self.r, self.dq)
+    def __neg__(self) -> QMat:
+        return self._new(-self.c, [-a for a in self.l], [-a for a in self.p], -self.r)
 
-    def __mul__(self, o) -> AMat:  # noqa: ANN001
-        if not isinstance(o, AMat):  # a constant (ball, ball matrix or float): exact scaling
-            return AMat(self.c * o, [a * o for a in self.l], self.r * o, self.dq)
-        c = self.c * o.c
-        l = [self.c * b + a * o.c for a, b in zip(self.l, o.l, strict=True)]  # noqa: E741
-        r = self.c * o.r + self.r * o.c + self.dev() * o.dev()
-        return AMat(c, l, r, self.dq)
+    def __mul__(self, o) -> QMat:  # noqa: ANN001
+        if not isinstance(o, QMat):  # a constant: exact scaling
+            return self._new(self.c * o, [a * o for a in self.l], [a * o for a in self.p], self.r * o)
+        cX, cY, lX, lY = self.c, o.c, self.l, o.l
+        c = cX * cY
+        l = [cX * b + a * cY for a, b in zip(lX, lY, strict=True)]  # noqa: E741
+        p = []
+        for j, (k, n) in enumerate(_PAIRS):
+            cross = lX[k] * lY[k] if k == n else lX[k] * lY[n] + lX[n] * lY[k]
+            p.append(cX * o.p[j] + self.p[j] * cY + cross)
+        LX, PX, LY, PY = self.lin(), self.quad(), o.lin(), o.quad()
+        r = cX * o.r + self.r * cY + LX * PY + PX * LY + PX * PY + (LX + PX) * o.r + self.r * o.dev()
+        return self._new(c, l, p, r)
 
-    def __rmul__(self, o) -> AMat:  # noqa: ANN001
-        return AMat(o * self.c, [o * a for a in self.l], o * self.r, self.dq)
+    def __rmul__(self, o) -> QMat:  # noqa: ANN001
+        return self._new(o * self.c, [o * a for a in self.l], [o * a for a in self.p], o * self.r)
 
-    def __truediv__(self, o) -> AMat:  # noqa: ANN001 - by a constant only
-        return AMat(self.c / o, [a / o for a in self.l], self.r / o, self.dq)
+    def __truediv__(self, o) -> QMat:  # noqa: ANN001 - by a constant only
+        return self._new(self.c / o, [a / o for a in self.l], [a / o for a in self.p], self.r / o)
 
-    def transpose(self) -> AMat:
-        return AMat(self.c.transpose(), [a.transpose() for a in self.l], self.r.transpose(), self.dq)
+    def transpose(self) -> QMat:
+        return self._new(self.c.transpose(), [a.transpose() for a in self.l],
+                         [a.transpose() for a in self.p], self.r.transpose())
 
-    def sin_cos(self) -> tuple[AMat, AMat]:
-        r"""``sin x, cos x`` of a scalar form: ``sin(x_c + t) = sin x_c + t cos x_c − ½ t² sin ξ``
-        (likewise cos) with ``t = x − x_c`` enclosed by ``dev``, ``t² ∈ [0, max t²]`` and
-        ``sin ξ, cos ξ`` by the enclosure of x."""
-        s, c = self.c.sin_cos()
+    def _square_coeffs(self) -> list:
+        """Coefficients of ``(Σ_k l_k dq_k)²`` on the pairs (scalars)."""
+        l = self.l  # noqa: E741
+        return [l[k] * l[k] if k == n else 2 * (l[k] * l[n]) for k, n in _PAIRS]
+
+    def sin_cos(self) -> tuple[QMat, QMat]:
+        r"""``sin x, cos x`` of a scalar form, ``t = x − x_c = L + S`` (``S`` = quadratic part
+        plus remainder): ``sin(x_c + t) = s + C t − ½ s t² − ⅙ cos ξ t³`` and
+        ``cos(x_c + t) = C − s t − ½ C t² + ⅙ sin ξ t³``, ``t² = L² + 2LS + S²``."""
+        s, C = self.c.sin_cos()
+        L = self.lin()
+        S = self.quad() + self.r
         t = self.dev()
-        h = t.abs_upper()
-        t2 = arb(0).union(h * h) / 2
+        t3 = t * t * t
         sX, cX = (self.c + t).sin_cos()
-        sin = AMat(s, [c * a for a in self.l], c * self.r - sX * t2, self.dq)
-        cos = AMat(c, [-(s * a) for a in self.l], -(s * self.r) - cX * t2, self.dq)
+        sq = self._square_coeffs()
+        LS = L * S
+        S2 = S * S
+        sin = self._new(s, [C * a for a in self.l], [C * a - s * b / 2 for a, b in zip(self.p, sq, strict=True)],
+                        C * self.r - s * LS - s * S2 / 2 - cX * t3 / 6)
+        cos = self._new(C, [-(s * a) for a in self.l], [-(s * a) - C * b / 2 for a, b in zip(self.p, sq, strict=True)],
+                        -(s * self.r) - C * LS - C * S2 / 2 + sX * t3 / 6)
         return sin, cos
 
-    def inv(self) -> AMat:
-        r"""Inverse, with ``Y = X_c^{-1}`` and ``E = Y (X − X_c)``:
-        ``X^{-1} = Y − E Y + E² (I + E)^{-1} Y`` (exact), so the linear part is ``−Y L_k Y``
-        and the remainder ``−Y ρ Y + E² (I + E)^{-1} Y`` with ``E`` enclosed by ``Y dev``.
+    def inv(self) -> QMat:
+        r"""Inverse, with ``Y = X_c^{-1}``, ``Δ = X − X_c = L + S`` and ``E = YΔ``:
+        ``X^{-1} = Y − YΔY + YΔYΔY − E³(I + E)^{-1}Y`` (exact). Linear part ``−Y L_k Y``,
+        quadratic ``−Y P Y + Y L Y L Y``, remainder
+        ``−Y ρ Y + Y(L Y S + S Y L + S Y S)Y − E³(I + E)^{-1} Y``.
         Raises ZeroDivisionError when ``X_c`` or ``I + E`` may be singular."""
         Y = self.c.inv()
-        E = Y * self.dev()
-        n = E.nrows()
+        n = Y.nrows()
         eye = arb_mat([[1 if i == j else 0 for j in range(n)] for i in range(n)])
-        r = -(Y * self.r * Y) + E * E * (eye + E).inv() * Y
-        return AMat(Y, [-(Y * a * Y) for a in self.l], r, self.dq)
+        YL = [Y * a for a in self.l]
+        l = [-(a * Y) for a in YL]  # noqa: E741
+        p = []
+        for j, (k, m) in enumerate(_PAIRS):
+            q = YL[k] * YL[k] * Y if k == m else YL[k] * YL[m] * Y + YL[m] * YL[k] * Y
+            p.append(q - Y * self.p[j] * Y)
+        L = self.lin()
+        S = self.quad() + self.r
+        E = Y * self.dev()
+        r = (-(Y * self.r * Y) + Y * (L * Y * S + S * Y * L + S * Y * S) * Y
+             - E * E * E * (eye + E).inv() * Y)
+        return self._new(Y, l, p, r)
 
 
-def _amat_from_entries(rows: list[list]) -> AMat:
-    """A matrix form from scalar forms and constant entries."""
-    dq = next(x.dq for row in rows for x in row if isinstance(x, AMat))
+def _qmat_from_entries(rows: list[list]) -> QMat:
+    """A matrix form from scalar second-order forms and constant entries."""
+    ctx = next(x.ctx for row in rows for x in row if isinstance(x, QMat))
     zero = arb(0)
 
     def part(f) -> arb_mat:  # noqa: ANN001
         return arb_mat([[f(x) for x in row] for row in rows])
 
-    return AMat(
-        part(lambda x: x.c if isinstance(x, AMat) else x),
-        [part(lambda x, k=k: x.l[k] if isinstance(x, AMat) else zero) for k in range(3)],
-        part(lambda x: x.r if isinstance(x, AMat) else zero),
-        dq,
+    return QMat(
+        part(lambda x: x.c if isinstance(x, QMat) else x),
+        [part(lambda x, k=k: x.l[k] if isinstance(x, QMat) else zero) for k in range(3)],
+        [part(lambda x, j=j: x.p[j] if isinstance(x, QMat) else zero) for j in range(6)],
+        part(lambda x: x.r if isinstance(x, QMat) else zero),
+        ctx,
     )

@@ -26,17 +26,21 @@ The proof, for a Pinocchio arm on one IK branch over the workspace box ``W``:
    On the others, the whole computation — forward kinematics, ``J``, ``∂J/∂q``, ``B_Q``,
    ``∂B_Q/∂q`` from the Pinocchio model's own parameters (:mod:`lyapforce._intervals`),
    then ``B = J^{-T} B_Q J^{-1}`` (3a) and ``D_i = ∂B/∂x_i`` (the formula of
-   :mod:`lyapforce.robots`) — runs in first-order forms about the box centre
-   (:class:`lyapforce._intervals.AMat`): each quantity is its value and gradient at
-   ``q_c``, exact up to rounding, plus a ball remainder of second order in the box size,
-   ``F(q) ∈ F(q_c) + Σ_k ∂_kF(q_c) dq_k + r_F``. Products put only second-order terms into
-   the remainder, ``sin``/``cos`` their Lagrange remainders, and the inverse of J is
-   expanded about ``J(q_c)^{-1}`` (``E = J(q_c)^{-1}(J − J(q_c))``,
-   ``J^{-1} = (I − E + E²(I + E)^{-1}) J(q_c)^{-1}``). Unlike the interval inverse of J
+   :mod:`lyapforce.robots`) — runs in second-order forms about the box centre
+   (:class:`lyapforce._intervals.QMat`, a Taylor model): each quantity is its value,
+   gradient and second-order coefficients at ``q_c``, exact up to rounding, plus a ball
+   remainder of third order in the box size,
+   ``F(q) ∈ F(q_c) + Σ_k ∂_kF(q_c) dq_k + Σ_{k≤n} P_kn dq_k dq_n + r_F``. Products put only
+   third-order terms into the remainder, ``sin``/``cos`` their Lagrange remainders, and the
+   inverse of J is expanded about ``J(q_c)^{-1}`` (``E = J(q_c)^{-1}(J − J(q_c))``,
+   ``J^{-1} = (I − E + E² − E³(I + E)^{-1}) J(q_c)^{-1}``). Unlike the interval inverse of J
    over the box, whose every occurrence would vary independently, this keeps the
-   cancellation between the large first-order terms of ``D``: measured on UR5 joint boxes of
-   half-width 0.02 rad, the largest radius of an entry of ``D`` fell from 143 to 27 kg/m
-   (the entries' actual half-spread: 6) and of ``B`` from 5.8 to 1.5 kg (0.6). Boxes
+   cancellation between the large terms of ``D``: measured on UR5 joint boxes of half-width
+   0.02 rad, the largest radius of an entry of ``D`` is 7.6 kg/m (the entries' actual
+   half-spread: 5.5; the interval inverse gave 143, first-order forms 27) and of ``B``
+   0.74 kg (0.6; 5.8 and 1.5). The linear part is kept apart for the eigenvalue bounds
+   below (mean-value sets ``C + Σ_k L_k dq_k``, ``C`` = value, quadratic part and
+   remainder). Boxes
    straddling the boundary of ``W`` also cover configurations just outside it, which only
    makes the bounds safer.
 3. **Eigenvalues and norms, bounded.** For a ball matrix with midpoint ``S`` and radius
@@ -107,7 +111,7 @@ import numpy as np
 from flint import arb, arb_mat
 
 from . import tolerances as tol_mod
-from ._intervals import AMat, ChainEvaluator, chain_from_pinocchio, down, hull, up
+from ._intervals import ChainEvaluator, QMat, chain_from_pinocchio, down, hull, up
 from .bounds import BoundsResult, compute_bounds, phi_unit
 from .errors import (
     ProofBudgetError,
@@ -489,9 +493,9 @@ def _pencil_bounds(
 
     ``λ_min(B) > μ`` iff ``B_Q − μ JᵀJ ≻ 0`` and ``λ_max(B) < μ`` iff ``μ JᵀJ − B_Q ≻ 0``
     (congruence by J, Sylvester's law of inertia). These matrices are polynomials in ``J``
-    and ``B_Q``: ``gen = (J, B_Q)`` are their first-order forms over the joint box
-    (:class:`lyapforce._intervals.AMat`), so ``B_Q − μ JᵀJ`` is formed with its exact linear
-    part and a second-order remainder, free of the inverse of J, and its eigenvalues bounded
+    and ``B_Q``: ``gen = (J, B_Q)`` are their second-order forms over the joint box
+    (:class:`lyapforce._intervals.QMat`), so ``B_Q − μ JᵀJ`` is formed with its exact
+    Taylor coefficients and a third-order remainder, free of the inverse of J, and its eigenvalues bounded
     by :func:`_eig_bounds_mv`. ``targets`` (the values the search needs) are tried
     first, then a few bisection steps towards the centre's eigenvalues; the sharpest proved
     ``μ`` is kept (on a box that must be split anyway these steps do not change the search's
@@ -508,7 +512,7 @@ def _pencil_bounds(
     def positive(mu: float, sign: float) -> bool:
         A = (Mf - JtJ * arb(mu)) * arb(sign)
         Ab = A.enclosure()
-        lo, _ = _eig_bounds_mv(Ab, A.c + A.r, A.l, A.dq, direct=False)
+        lo, _ = _eig_bounds_mv(Ab, A.mv_centre(), A.l, A.dq, direct=False)
         return lo > 0.0 or _eig_bounds(Ab)[0] > 0.0  # the direct bound only when needed
 
     def sharpen(bound: float, est: float, target: float, sign: float) -> float:
@@ -650,7 +654,7 @@ class _Enclosure:
     q_centre: np.ndarray  # float, for reports and attained values
     B_mv: tuple | None = None  # (centre, slopes, steps): B ∈ centre + Σ slopes_n steps_n
     J_mv: tuple | None = None
-    pencil: tuple | None = None  # first-order forms (J, B_Q) for _pencil_bounds
+    pencil: tuple | None = None  # second-order forms (J, B_Q) for _pencil_bounds
     maps_inside: bool = False  # fk of the whole box is proved to lie in W
 
 
@@ -667,7 +671,7 @@ def _intersect(A: arb_mat, B: arb_mat) -> arb_mat:
 def _operational(J: arb_mat, M: arb_mat, dJ, dM) -> tuple[arb_mat, arb_mat, tuple[arb_mat, ...]]:  # noqa: ANN001
     """``J^{-1}``, ``B`` (3a) and ``∂B/∂x_i`` (the formula of :mod:`lyapforce.robots`).
 
-    The arguments are ball matrices, or first-order forms (:class:`lyapforce._intervals.AMat`)
+    The arguments are ball matrices, or second-order forms (:class:`lyapforce._intervals.QMat`)
     over a joint box, as :meth:`_ChainPlant.enclose` passes them; the results are of the same
     kind. Raises ZeroDivisionError if some matrix in ``J`` may be singular.
     """
@@ -891,15 +895,15 @@ class _ChainPlant:
         """Enclosures over the joint box, ``"outside"`` if it misses the workspace, None if
         some Jacobian in it may be singular.
 
-        Everything is evaluated in first-order forms over the box
-        (:class:`lyapforce._intervals.AMat`, see the module docstring): the enclosures of
+        Everything is evaluated in second-order forms over the box
+        (:class:`lyapforce._intervals.QMat`, see the module docstring): the enclosures of
         ``p``, ``J``, ``B``, ``D`` are those forms' ranges, and ``B_mv``/``J_mv`` keep their
         exact linear parts for the eigenvalue and singular-value bounds.
         """
         Q = [hull(lo[i], hi[i]) for i in range(3)]
         qc = 0.5 * (lo + hi)
         Qc = [arb(float(v)) for v in qc]
-        kin = self.ev.evaluate(AMat.variables(Qc, Q))
+        kin = self.ev.evaluate(QMat.variables(Qc, Q))
         inside = True
         for i in range(3):
             p = kin.p[i].enclosure()
@@ -916,7 +920,7 @@ class _ChainPlant:
         pencil = (Jf, Mf)
         return _Enclosure(
             B=Bf.enclosure(), D=tuple(d.enclosure() for d in Df), J=J, q_centre=qc,
-            maps_inside=inside, B_mv=(Bf.c + Bf.r, Bf.l, dq), J_mv=(Jf.c + Jf.r, Jf.l, dq),
+            maps_inside=inside, B_mv=(Bf.mv_centre(), Bf.l, dq), J_mv=(Jf.mv_centre(), Jf.l, dq),
             pencil=pencil,
         )
 

@@ -18,7 +18,7 @@ from flint import arb, arb_mat
 
 from lyapforce import proof
 from lyapforce import spec as _spec
-from lyapforce._intervals import AMat, ChainEvaluator, chain_from_pinocchio, hull, jet
+from lyapforce._intervals import ChainEvaluator, QMat, chain_from_pinocchio, hull, jet
 from lyapforce.bounds import compute_bounds, phi_unit
 from lyapforce.errors import LyapforceError, SingularWorkspaceError, SpecError
 from lyapforce.robots import BRANCHES, SUGGESTED_WORKSPACES, PointRobot, panda, puma560, ur5
@@ -157,6 +157,9 @@ def test_interval_model_encloses_points_of_a_box(arms):
 
 #: Relative tolerance of the central differences (step 1e-6 rad) that check the float ∂B/∂x.
 FD_RTOL = 1e-5
+#: Relative tolerance of the central differences (step 1e-4 rad) that check the forms'
+#: first and second Taylor coefficients.
+FD2_RTOL = 1e-5
 
 
 def _ball_rad(A) -> np.ndarray:  # noqa: ANN001
@@ -164,8 +167,8 @@ def _ball_rad(A) -> np.ndarray:  # noqa: ANN001
 
 
 @pytest.mark.parametrize("name", ["ur5", "panda", "puma560"])
-def test_first_order_forms_enclose_dB_dx_and_beat_the_interval_inverse(arms, name):
-    """Over joint boxes, the first-order forms' ``B`` and ``D_i = ∂B/∂x_i`` contain Pinocchio's
+def test_taylor_forms_enclose_dB_dx_and_beat_the_interval_inverse(arms, name):
+    """Over joint boxes, the second-order forms' ``B`` and ``D_i = ∂B/∂x_i`` contain Pinocchio's
     values at random points of the box (checked against central differences of B), and ``D``
     is tighter than the direct ball evaluation with the interval inverse of J."""
     robot = arms[name]
@@ -205,32 +208,56 @@ def test_first_order_forms_enclose_dB_dx_and_beat_the_interval_inverse(arms, nam
             assert new.max() <= old.max() and new.sum() <= old.sum()
 
 
-def test_first_order_remainders_hold_at_points(arms):
-    """Each first-order form's remainder contains ``F(q) − F(q_c) − Σ_k L_k (q_k − q_c,k)`` at
-    points of the box (corners included) for F = J⁻¹, B and ∂B/∂x_i: the second-order part,
-    which a value-only check would hide inside the wider first-order range."""
+def test_taylor_form_remainders_hold_at_points(arms):
+    """Each second-order form's remainder contains ``F(q) − F(q_c) − Σ_k L_k dq_k −
+    Σ_{k≤n} P_kn dq_k dq_n`` at points of the box (corners included) for F = J⁻¹, B and
+    ∂B/∂x_i: the third-order part, which a value-only check would hide inside the range."""
     robot = arms["ur5"]
     q_c = np.array([-0.4, -1.2, 1.9])
     plant = proof._ChainPlant(robot, NAMED_BRANCHES[0], np.zeros(3), np.ones(3))
     h = 0.03
     Q = [hull(float(v - h), float(v + h)) for v in q_c]
     Qc = [arb(float(v)) for v in q_c]
-    kin = plant.ev.evaluate(AMat.variables(Qc, Q))
+    kin = plant.ev.evaluate(QMat.variables(Qc, Q))
     Jinv, B, D = proof._operational(kin.J, kin.M, kin.dJ, kin.dM)
     rng = np.random.default_rng(13)
     pts = [q_c + h * (2 * np.array(c) - 1) for c in np.ndindex(2, 2, 2)] + [
         q_c + h * (2 * rng.random(3) - 1) for _ in range(10)
     ]
+    pairs = [(k, n) for k in range(3) for n in range(k, 3)]
+    # the Taylor coefficients of ∂B/∂x_i are the derivatives at q_c (central differences of
+    # Pinocchio's ∂B/∂x, step 1e-4 rad: error O(1e-8) + rounding/1e-8, relative FD2_RTOL)
+    e, eye = 1e-4, np.eye(3)
+
+    def dB(q):  # noqa: ANN001, ANN202
+        return robot._point_data(q)[3]
+
+    def mid(A):  # noqa: ANN001, ANN202
+        return np.array([[float(A[a, b].mid()) for b in range(3)] for a in range(3)])
+
+    for k in range(3):
+        fd = (dB(q_c + e * eye[k]) - dB(q_c - e * eye[k])) / (2 * e)
+        for i in range(3):
+            assert np.allclose(mid(D[i].l[k]), fd[i], rtol=0, atol=FD2_RTOL * np.abs(fd[i]).max())
+    for j, (k, n) in enumerate(pairs):
+        fd = (dB(q_c + e * (eye[k] + eye[n])) - dB(q_c + e * (eye[k] - eye[n]))
+              - dB(q_c - e * (eye[k] - eye[n])) + dB(q_c - e * (eye[k] + eye[n]))) / (4 * e * e)
+        fd = fd / 2 if k == n else fd
+        for i in range(3):
+            assert np.allclose(mid(D[i].p[j]), fd[i], rtol=0, atol=FD2_RTOL * np.abs(fd[i]).max())
     for q in pts:
         _J, Jinv_f, B_f, dB_f, _ = robot._point_data(q)
         dq = q - q_c
         for F, ref in [(Jinv, Jinv_f), (B, B_f)] + [(D[i], dB_f[i]) for i in range(3)]:
             for a in range(3):
                 for b in range(3):
-                    lin = float(F.c[a, b].mid()) + sum(float(F.l[k][a, b].mid()) * dq[k] for k in range(3))
-                    rem = F.r[a, b]
+                    taylor = (
+                        float(F.c[a, b].mid())
+                        + sum(float(F.l[k][a, b].mid()) * dq[k] for k in range(3))
+                        + sum(float(F.p[j][a, b].mid()) * dq[k] * dq[n] for j, (k, n) in enumerate(pairs))
+                    )
                     slack = SAMPLE_RTOL * max(1.0, abs(float(ref[a, b])))
-                    assert rem.overlaps(arb(float(ref[a, b]) - lin, slack)), (a, b)
+                    assert F.r[a, b].overlaps(arb(float(ref[a, b]) - taylor, slack)), (a, b)
 
 
 def test_eigenvalue_and_phi_bounds_enclose_members():
