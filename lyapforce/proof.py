@@ -57,7 +57,10 @@ The proof, for a Pinocchio arm on one IK branch over the workspace box ``W``:
    faces: if the maximiser ``e*`` lies in a cell of angular radius δ around the unit
    ``e_C``, then ``‖Σ e_{C,i} D_i‖ ≥ |v*ᵀ(Σ e_{C,i} D_i)v*| = φ cos∠(e_C, e*) ≥ φ cos δ``,
    so ``φ ≤ max_C ‖Σ e_{C,i} D_i‖ / cos δ_C`` — a bound of second order in the cell size,
-   refined only in the cells that need it.
+   refined only in the cells that need it. In a cell whose direct bound is not enough, the
+   norm is bounded through the linear part of the forms (``Σ e_{C,i} D_i`` in the mean-value
+   set, rotated into the midpoint's eigenvectors, as for λ(B)), so that its excess over the
+   centre's value is the first-order change of the eigenvalues rather than the entries' radii.
 
 The analytic :class:`~lyapforce.robots.PointRobot` (``q = x``) is searched directly over
 boxes of ``W``. Boxes are bisected, worst first, until on each box the proven bound is
@@ -595,12 +598,18 @@ def _phi_mid(D: Sequence[arb_mat]) -> float:
     return float(phi_unit(mid)[0][0])
 
 
-def _phi_ub(D: Sequence[arb_mat], target: float, guide: float | None = None) -> float:
+def _phi_ub(
+    D: Sequence[arb_mat], target: float, guide: float | None = None, mv: tuple | None = None
+) -> float:
     """Upper bound of ``φ = max_{‖e‖=1} ‖Σ e_i D_i‖`` over the ball tensor ``D``.
 
     Refines the covering of the sphere (see the module docstring) only until the bound is
     at most ``target`` or :data:`_PHI_CELLS` cells have been evaluated. ``guide`` (an
-    estimate of φ inside the box) decides whether refining can pay off.
+    estimate of φ inside the box) decides whether refining can pay off. ``mv`` =
+    ``(centres, slopes, steps)``, when given, says that every ``D_i`` of the box also lies
+    in ``centres_i + Σ_n slopes_i[n] steps_n``: each cell's norm is then bounded through
+    :func:`_eig_bounds_mv`, whose eigenvalue enclosure is tight to first order (its width is
+    the first-order change of the eigenvalues, not the norm of the entries' radii).
     """
     coarse = _phi_frobenius(D)
     if coarse <= target:
@@ -617,12 +626,19 @@ def _phi_ub(D: Sequence[arb_mat], target: float, guide: float | None = None) -> 
         c = [0.0, 0.0, 0.0]
         c[face], c[(face + 1) % 3], c[(face + 2) % 3] = 1.0, uc, vc
         L = D[0] * c[0] + D[1] * c[1] + D[2] * c[2]
-        norm = _norm_ub(L)
         norm_c = (arb(1) + arb(uc) * uc + arb(vc) * vc).sqrt()
         half_diag_sq = (arb(u1 - u0) * (u1 - u0) + arb(v1 - v0) * (v1 - v0)) / 4
         cos_delta = 1 - half_diag_sq / 2  # chord ≤ half-diagonal on the face plane (|a| ≥ 1)
         if not cos_delta > 0:
             return math.inf
+        norm = _norm_ub(L)
+        if mv is not None and up(arb(norm) / (norm_c * cos_delta)) > target:
+            # the first-order form only where the direct bound does not already suffice
+            cen, sl, st = mv
+            Lc = cen[0] * c[0] + cen[1] * c[1] + cen[2] * c[2]
+            Ls = [sl[0][n] * c[0] + sl[1][n] * c[1] + sl[2][n] * c[2] for n in range(len(st))]
+            lo, hi = _eig_bounds_mv(L, Lc, Ls, st, direct=False)
+            norm = min(norm, max(hi, -lo))
         return up(arb(norm) / (norm_c * cos_delta))
 
     heap: list[tuple[float, int, tuple[int, float, float, float, float]]] = []
@@ -656,6 +672,7 @@ class _Enclosure:
     J_mv: tuple | None = None
     pencil: tuple | None = None  # second-order forms (J, B_Q) for _pencil_bounds
     maps_inside: bool = False  # fk of the whole box is proved to lie in W
+    D_mv: tuple | None = None  # (centres, slopes, steps): D_i ∈ centres_i + Σ slopes_i[n] steps_n
 
 
 def _intersect(A: arb_mat, B: arb_mat) -> arb_mat:
@@ -921,6 +938,7 @@ class _ChainPlant:
         return _Enclosure(
             B=Bf.enclosure(), D=tuple(d.enclosure() for d in Df), J=J, q_centre=qc,
             maps_inside=inside, B_mv=(Bf.mv_centre(), Bf.l, dq), J_mv=(Jf.mv_centre(), Jf.l, dq),
+            D_mv=(tuple(d.mv_centre() for d in Df), tuple(d.l for d in Df), dq),
             pencil=pencil,
         )
 
@@ -1262,7 +1280,7 @@ def proven_bounds(
         guide = attain_phi(b)
         if not math.isfinite(guide):
             guide = _phi_mid(enc.D)
-        b.phi = min(b.phi, _phi_ub(enc.D, target, guide))
+        b.phi = min(b.phi, _phi_ub(enc.D, target, guide, enc.D_mv))
         return True
 
     def sigma_check(b: _Box) -> None:
