@@ -23,6 +23,11 @@ vector attached to body ``j`` moves with ``q_k`` (``k`` supporting ``j``) by
 product rule. The same formulas evaluated in floating point are checked against
 Pinocchio's ``computeFrameJacobian``, ``getFrameJacobianTimeVariation``, ``crba`` and
 ``computeCoriolisMatrix`` in the tests.
+
+The evaluator is written once for any number type with ``+``, ``−``, ``×`` and ``sin_cos``:
+arb balls (enclosures over a box, or at a point), :class:`DNum` jets (derivatives), and
+:class:`QMat` second-order Taylor forms over a joint box, in which :mod:`lyapforce.proof`
+runs the whole computation so that dependent quantities stay correlated.
 """
 
 from __future__ import annotations
@@ -661,7 +666,8 @@ class QMat:
             cross = lX[k] * lY[k] if k == n else lX[k] * lY[n] + lX[n] * lY[k]
             p.append(cX * o.p[j] + self.p[j] * cY + cross)
         LX, PX, LY, PY = self.lin(), self.quad(), o.lin(), o.quad()
-        r = cX * o.r + self.r * cY + LX * PY + PX * LY + PX * PY + (LX + PX) * o.r + self.r * o.dev()
+        # (c + L + P)_X ρ_Y + ρ_X Y + L_X P_Y + P_X (L_Y + P_Y): the terms of order three and up
+        r = (cX + LX + PX) * o.r + self.r * (cY + o.dev()) + LX * PY + PX * (LY + PY)
         return self._new(c, l, p, r)
 
     def __rmul__(self, o) -> QMat:  # noqa: ANN001
