@@ -80,8 +80,10 @@ def test_cli_proof_text_says_proven_and_checks_the_error_ball() -> None:
 
 
 def test_cli_proof_budget_exhausted_reports_partial_bounds_and_exit_code() -> None:
+    # The small box is proved within 5 % on its first box, and a time budget is at the mercy of
+    # the machine's load: a tight tolerance and a box budget run out deterministically.
     args = ("--robot", "ur5", "--workspace", SMALL_BOX, "--e-max", SMALL_E_MAX, "--branch", BRANCH,
-            "--proof", "--time-limit", "0.3")
+            "--proof", "--max-boxes", "3", "--tol", "0.001")
     code, out, err = _run(*args)
     assert code == EXIT_PROOF_INCOMPLETE == 3
     assert "Best proven so far on branch right_down" in err and "lambda_max <=" in err
