@@ -40,9 +40,8 @@ The proof, for a Pinocchio arm on one IK branch over the workspace box ``W``:
    half-spread: 5.5; the interval inverse gave 143, first-order forms 27) and of ``B``
    0.74 kg (0.6; 5.8 and 1.5). The linear part is kept apart for the eigenvalue bounds
    below (mean-value sets ``C + Σ_k L_k dq_k``, ``C`` = value, quadratic part and
-   remainder). Boxes
-   straddling the boundary of ``W`` also cover configurations just outside it, which only
-   makes the bounds safer.
+   remainder). Boxes straddling the boundary of ``W`` also cover configurations just
+   outside it, which only makes the bounds safer.
 3. **Eigenvalues and norms, bounded.** For a ball matrix with midpoint ``S`` and radius
    ``R``, Weyl's inequality ``λ(S) − ‖R‖₂ ≤ λ(B) ≤ λ(S) + ‖R‖₂`` with
    ``‖R‖₂ ≤ min(‖R‖_F, max row sum)``; the midpoint's eigenvalues are computed in floating
