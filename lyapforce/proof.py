@@ -23,15 +23,25 @@ The proof, for a Pinocchio arm on one IK branch over the workspace box ``W``:
    Gauss-Seidel step on the mean-value form of the forward kinematics); a box left empty,
    or whose forward-kinematics enclosure misses ``W``, holds no point of the image and is
    dropped.
-   On the others, ``J``, ``∂J/∂q``, ``B_Q``, ``∂B_Q/∂q`` are enclosed from the Pinocchio
-   model's own parameters (:mod:`lyapforce._intervals`), then ``B = J^{-T} B_Q J^{-1}``
-   (3a) and ``D_i = ∂B/∂x_i`` (the formula of :mod:`lyapforce.robots`) with the ball
-   inverse of ``J`` (which exists only if every ``J`` in the enclosure is invertible).
-   Each is met with its mean-value form about the box centre,
-   ``F(Q) ⊂ F(q_c) + Σ_k ∂F/∂q_k(Q)(Q_k − q_{c,k})``, the derivatives from forward-mode
-   jets of the whole computation (:class:`lyapforce._intervals.DNum`), which makes the
-   enclosures tight to first order. Boxes straddling the boundary of ``W`` also cover
-   configurations just outside it, which only makes the bounds safer.
+   On the others, the whole computation — forward kinematics, ``J``, ``∂J/∂q``, ``B_Q``,
+   ``∂B_Q/∂q`` from the Pinocchio model's own parameters (:mod:`lyapforce._intervals`),
+   then ``B = J^{-T} B_Q J^{-1}`` (3a) and ``D_i = ∂B/∂x_i`` (the formula of
+   :mod:`lyapforce.robots`) — runs in second-order forms about the box centre
+   (:class:`lyapforce._intervals.QMat`, a Taylor model): each quantity is its value,
+   gradient and second-order coefficients at ``q_c``, exact up to rounding, plus a ball
+   remainder of third order in the box size,
+   ``F(q) ∈ F(q_c) + Σ_k ∂_kF(q_c) dq_k + Σ_{k≤n} P_kn dq_k dq_n + r_F``. Products put only
+   third-order terms into the remainder, ``sin``/``cos`` their Lagrange remainders, and the
+   inverse of J is expanded about ``J(q_c)^{-1}`` (``E = J(q_c)^{-1}(J − J(q_c))``,
+   ``J^{-1} = (I − E + E² − E³(I + E)^{-1}) J(q_c)^{-1}``). Unlike the interval inverse of J
+   over the box, whose every occurrence would vary independently, this keeps the
+   cancellation between the large terms of ``D``: measured on UR5 joint boxes of half-width
+   0.02 rad, the largest radius of an entry of ``D`` is 7.6 kg/m (the entries' actual
+   half-spread: 5.5; the interval inverse gave 143, first-order forms 27) and of ``B``
+   0.74 kg (0.6; 5.8 and 1.5). The linear part is kept apart for the eigenvalue bounds
+   below (mean-value sets ``C + Σ_k L_k dq_k``, ``C`` = value, quadratic part and
+   remainder). Boxes straddling the boundary of ``W`` also cover configurations just
+   outside it, which only makes the bounds safer.
 3. **Eigenvalues and norms, bounded.** For a ball matrix with midpoint ``S`` and radius
    ``R``, Weyl's inequality ``λ(S) − ‖R‖₂ ≤ λ(B) ≤ λ(S) + ‖R‖₂`` with
    ``‖R‖₂ ≤ min(‖R‖_F, max row sum)``; the midpoint's eigenvalues are computed in floating
@@ -46,7 +56,10 @@ The proof, for a Pinocchio arm on one IK branch over the workspace box ``W``:
    faces: if the maximiser ``e*`` lies in a cell of angular radius δ around the unit
    ``e_C``, then ``‖Σ e_{C,i} D_i‖ ≥ |v*ᵀ(Σ e_{C,i} D_i)v*| = φ cos∠(e_C, e*) ≥ φ cos δ``,
    so ``φ ≤ max_C ‖Σ e_{C,i} D_i‖ / cos δ_C`` — a bound of second order in the cell size,
-   refined only in the cells that need it.
+   refined only in the cells that need it. In a cell whose direct bound is not enough, the
+   norm is bounded through the linear part of the forms (``Σ e_{C,i} D_i`` in the mean-value
+   set, rotated into the midpoint's eigenvectors, as for λ(B)), so that its excess over the
+   centre's value is the first-order change of the eigenvalues rather than the entries' radii.
 
 The analytic :class:`~lyapforce.robots.PointRobot` (``q = x``) is searched directly over
 boxes of ``W``. Boxes are bisected, worst first, until on each box the proven bound is
@@ -100,7 +113,7 @@ import numpy as np
 from flint import arb, arb_mat
 
 from . import tolerances as tol_mod
-from ._intervals import ChainEvaluator, DMat, chain_from_pinocchio, down, hull, jet, up
+from ._intervals import ChainEvaluator, QMat, chain_from_pinocchio, down, hull, up
 from .bounds import BoundsResult, compute_bounds, phi_unit
 from .errors import (
     ProofBudgetError,
@@ -482,29 +495,26 @@ def _pencil_bounds(
 
     ``λ_min(B) > μ`` iff ``B_Q − μ JᵀJ ≻ 0`` and ``λ_max(B) < μ`` iff ``μ JᵀJ − B_Q ≻ 0``
     (congruence by J, Sylvester's law of inertia). These matrices are polynomials in ``J``
-    and ``B_Q``, so their mean-value enclosures over the joint box (slopes
-    ``∂B_Q/∂q_n − μ(∂J/∂q_nᵀ J + Jᵀ ∂J/∂q_n)``) avoid the interval inverse of J, whose
-    overestimation dominates otherwise. ``targets`` (the values the search needs) are tried
+    and ``B_Q``: ``gen = (J, B_Q)`` are their second-order forms over the joint box
+    (:class:`lyapforce._intervals.QMat`), so ``B_Q − μ JᵀJ`` is formed with its exact
+    Taylor coefficients and a third-order remainder, free of the inverse of J, and its eigenvalues bounded
+    by :func:`_eig_bounds_mv`. ``targets`` (the values the search needs) are tried
     first, then a few bisection steps towards the centre's eigenvalues; the sharpest proved
     ``μ`` is kept (on a box that must be split anyway these steps do not change the search's
     outcome, but they keep the bounds reported when a budget runs out tight: measured on the
     default UR5 box, λ_m's gap after 10 000 boxes was 143 % with them and 440 % without).
     """
-    Jc, Mc, J, M, dJ, dM, dq = gen
+    Jf, Mf = gen
     S, _ = _sym_parts(centre_B)
     if not np.all(np.isfinite(S)):
         return lam_lo, lam_hi
     w = np.linalg.eigvalsh(S)
-    JtJ_c = Jc.transpose() * Jc
-    JtJ = J.transpose() * J
-    dJtJ = [dJ[n].transpose() * J + J.transpose() * dJ[n] for n in range(3)]
+    JtJ = Jf.transpose() * Jf
 
     def positive(mu: float, sign: float) -> bool:
-        m = arb(mu)
-        Ac = (Mc - JtJ_c * m) * sign
-        An = [(dM[n] - dJtJ[n] * m) * sign for n in range(3)]
-        Ab = (M - JtJ * m) * sign
-        lo, _ = _eig_bounds_mv(Ab, Ac, An, dq, direct=False)
+        A = (Mf - JtJ * arb(mu)) * arb(sign)
+        Ab = A.enclosure()
+        lo, _ = _eig_bounds_mv(Ab, A.mv_centre(), A.l, A.dq, direct=False)
         return lo > 0.0 or _eig_bounds(Ab)[0] > 0.0  # the direct bound only when needed
 
     def sharpen(bound: float, est: float, target: float, sign: float) -> float:
@@ -587,12 +597,18 @@ def _phi_mid(D: Sequence[arb_mat]) -> float:
     return float(phi_unit(mid)[0][0])
 
 
-def _phi_ub(D: Sequence[arb_mat], target: float, guide: float | None = None) -> float:
+def _phi_ub(
+    D: Sequence[arb_mat], target: float, guide: float | None = None, mv: tuple | None = None
+) -> float:
     """Upper bound of ``φ = max_{‖e‖=1} ‖Σ e_i D_i‖`` over the ball tensor ``D``.
 
     Refines the covering of the sphere (see the module docstring) only until the bound is
     at most ``target`` or :data:`_PHI_CELLS` cells have been evaluated. ``guide`` (an
-    estimate of φ inside the box) decides whether refining can pay off.
+    estimate of φ inside the box) decides whether refining can pay off. ``mv`` =
+    ``(centres, slopes, steps)``, when given, says that every ``D_i`` of the box also lies
+    in ``centres_i + Σ_n slopes_i[n] steps_n``: each cell's norm is then bounded through
+    :func:`_eig_bounds_mv`, whose eigenvalue enclosure is tight to first order (its width is
+    the first-order change of the eigenvalues, not the norm of the entries' radii).
     """
     coarse = _phi_frobenius(D)
     if coarse <= target:
@@ -609,12 +625,19 @@ def _phi_ub(D: Sequence[arb_mat], target: float, guide: float | None = None) -> 
         c = [0.0, 0.0, 0.0]
         c[face], c[(face + 1) % 3], c[(face + 2) % 3] = 1.0, uc, vc
         L = D[0] * c[0] + D[1] * c[1] + D[2] * c[2]
-        norm = _norm_ub(L)
         norm_c = (arb(1) + arb(uc) * uc + arb(vc) * vc).sqrt()
         half_diag_sq = (arb(u1 - u0) * (u1 - u0) + arb(v1 - v0) * (v1 - v0)) / 4
         cos_delta = 1 - half_diag_sq / 2  # chord ≤ half-diagonal on the face plane (|a| ≥ 1)
         if not cos_delta > 0:
             return math.inf
+        norm = _norm_ub(L)
+        if mv is not None and up(arb(norm) / (norm_c * cos_delta)) > target:
+            # the first-order form only where the direct bound does not already suffice
+            cen, sl, st = mv
+            Lc = cen[0] * c[0] + cen[1] * c[1] + cen[2] * c[2]
+            Ls = [sl[0][n] * c[0] + sl[1][n] * c[1] + sl[2][n] * c[2] for n in range(len(st))]
+            lo, hi = _eig_bounds_mv(L, Lc, Ls, st, direct=False)
+            norm = min(norm, max(hi, -lo))
         return up(arb(norm) / (norm_c * cos_delta))
 
     heap: list[tuple[float, int, tuple[int, float, float, float, float]]] = []
@@ -644,11 +667,11 @@ class _Enclosure:
     D: tuple[arb_mat, arb_mat, arb_mat]
     J: arb_mat
     q_centre: np.ndarray  # float, for reports and attained values
-    _ctx: tuple | None = None  # what refine_D needs (joint plants)
     B_mv: tuple | None = None  # (centre, slopes, steps): B ∈ centre + Σ slopes_n steps_n
     J_mv: tuple | None = None
-    pencil: tuple | None = None  # (J_c, B_Q,c, J, B_Q, ∂J/∂q, ∂B_Q/∂q, steps) for _pencil_bounds
+    pencil: tuple | None = None  # second-order forms (J, B_Q) for _pencil_bounds
     maps_inside: bool = False  # fk of the whole box is proved to lie in W
+    D_mv: tuple | None = None  # (centres, slopes, steps): D_i ∈ centres_i + Σ slopes_i[n] steps_n
 
 
 def _intersect(A: arb_mat, B: arb_mat) -> arb_mat:
@@ -662,9 +685,11 @@ def _intersect(A: arb_mat, B: arb_mat) -> arb_mat:
 
 
 def _operational(J: arb_mat, M: arb_mat, dJ, dM) -> tuple[arb_mat, arb_mat, tuple[arb_mat, ...]]:  # noqa: ANN001
-    """``J^{-1}``, ``B`` (3a) and ``∂B/∂x_i`` in ball arithmetic (formula of :mod:`lyapforce.robots`).
+    """``J^{-1}``, ``B`` (3a) and ``∂B/∂x_i`` (the formula of :mod:`lyapforce.robots`).
 
-    Raises ZeroDivisionError if some matrix in the ball ``J`` may be singular.
+    The arguments are ball matrices, or second-order forms (:class:`lyapforce._intervals.QMat`)
+    over a joint box, as :meth:`_ChainPlant.enclose` passes them; the results are of the same
+    kind. Raises ZeroDivisionError if some matrix in ``J`` may be singular.
     """
     Jinv = J.inv()
     Jit = Jinv.transpose()
@@ -884,67 +909,37 @@ class _ChainPlant:
 
     def enclose(self, lo: np.ndarray, hi: np.ndarray) -> _Enclosure | str | None:
         """Enclosures over the joint box, ``"outside"`` if it misses the workspace, None if
-        some Jacobian in it may be singular. ``D`` is the direct enclosure; :meth:`refine_D`
-        tightens it."""
+        some Jacobian in it may be singular.
+
+        Everything is evaluated in second-order forms over the box
+        (:class:`lyapforce._intervals.QMat`, see the module docstring): the enclosures of
+        ``p``, ``J``, ``B``, ``D`` are those forms' ranges, and ``B_mv``/``J_mv`` keep their
+        exact linear parts for the eigenvalue and singular-value bounds.
+        """
         Q = [hull(lo[i], hi[i]) for i in range(3)]
         qc = 0.5 * (lo + hi)
         Qc = [arb(float(v)) for v in qc]
-        kin = self.ev.evaluate(Q)
-        kc = self.ev.evaluate(Qc)
-        dq = [Q[k] - Qc[k] for k in range(3)]
+        kin = self.ev.evaluate(QMat.variables(Qc, Q))
         inside = True
-        for i in range(3):  # fk(Q) ⊂ fk(q_c) + J(Q)(Q − q_c), met with the direct enclosure
-            p = kc.p[i] + kin.J[i, 0] * dq[0] + kin.J[i, 1] * dq[1] + kin.J[i, 2] * dq[2]
-            if p.overlaps(kin.p[i]):
-                p = p.intersection(kin.p[i])
+        for i in range(3):
+            p = kin.p[i].enclosure()
             if not (up(p) >= self.w_lo[i] and down(p) <= self.w_hi[i]):
                 return "outside"
             inside = inside and down(p) >= self.w_lo[i] and up(p) <= self.w_hi[i]
-
-        def mv(box: arb_mat, d: Sequence[arb_mat], centre: arb_mat) -> arb_mat:
-            # mean value in q: F(Q) ⊂ F(q_c) + Σ_k ∂F/∂q_k(Q)(Q_k − q_c,k), met with F(Q) itself
-            return _intersect(box, centre + d[0] * dq[0] + d[1] * dq[1] + d[2] * dq[2])
-
-        J = mv(kin.J, kin.dJ, kc.J)
-        M = mv(kin.M, kin.dM, kc.M)
+        Jf, Mf = kin.J, kin.M
         try:
-            _, B_box, D_box = _operational(J, M, kin.dJ, kin.dM)
-            _, Bc, Dc = _operational(kc.J, kc.M, kc.dJ, kc.dM)
-            Jinv = DMat(J, list(kin.dJ)).inv()  # jets of J⁻¹ and B over Q
-            Bj = Jinv.transpose() * DMat(M, list(kin.dM)) * Jinv
+            Jinv, Bf, Df = _operational(Jf, Mf, kin.dJ, kin.dM)
         except ZeroDivisionError:
             return None
-        B = _intersect(B_box, Bc + Bj.d[0] * dq[0] + Bj.d[1] * dq[1] + Bj.d[2] * dq[2])
+        dq = Jf.dq
+        J = Jf.enclosure()
+        pencil = (Jf, Mf)
         return _Enclosure(
-            B=B, D=D_box, J=J, q_centre=qc, _ctx=(Q, dq, J, M, Dc, kc), maps_inside=inside,
-            B_mv=(Bc, Bj.d, dq), J_mv=(kc.J, kin.dJ, dq),
-            pencil=(kc.J, kc.M, J, M, kin.dJ, kin.dM, dq),
+            B=Bf.enclosure(), D=tuple(d.enclosure() for d in Df), J=J, q_centre=qc,
+            maps_inside=inside, B_mv=(Bf.mv_centre(), Bf.l, dq), J_mv=(Jf.mv_centre(), Jf.l, dq),
+            D_mv=(tuple(d.mv_centre() for d in Df), tuple(d.l for d in Df), dq),
+            pencil=pencil,
         )
-
-    def refine_D(self, enc: _Enclosure) -> _Enclosure:
-        """``D`` met with its mean-value form ``D(q_c) + Σ_k ∂D/∂q_k(Q)(Q_k − q_c,k)``, the
-        derivatives from jets of the whole computation (second derivatives of J and B_Q)."""
-        Q, dq, J, M, Dc, kc = enc._ctx
-        kin = self.ev.evaluate(jet(Q))
-
-        def mv(box: DMat, centre: arb_mat) -> arb_mat:
-            return _intersect(box.v, centre + box.d[0] * dq[0] + box.d[1] * dq[1] + box.d[2] * dq[2])
-
-        dJ = [_intersect(mv(kin.dJ[k], kc.dJ[k]), kin.J.d[k]) for k in range(3)]
-        dM = [_intersect(mv(kin.dM[k], kc.dM[k]), kin.M.d[k]) for k in range(3)]
-        try:
-            Jd = DMat(J, dJ)
-            Md = DMat(M, dM)
-            dJd = [DMat(dJ[k], [kin.dJ[k].d[n] for n in range(3)]) for k in range(3)]
-            dMd = [DMat(dM[k], [kin.dM[k].d[n] for n in range(3)]) for k in range(3)]
-            _, _, Dj = _operational(Jd, Md, dJd, dMd)
-        except ZeroDivisionError:
-            return enc
-        D = tuple(
-            _intersect(enc.D[i], Dc[i] + Dj[i].d[0] * dq[0] + Dj[i].d[1] * dq[1] + Dj[i].d[2] * dq[2])
-            for i in range(3)
-        )
-        return dataclasses.replace(enc, D=D, _ctx=None)
 
     def split_weights(self, enc: _Enclosure | None, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """Edge lengths weighted by how far each joint moves the operational point."""
@@ -1284,14 +1279,7 @@ def proven_bounds(
         guide = attain_phi(b)
         if not math.isfinite(guide):
             guide = _phi_mid(enc.D)
-        if enc._ctx is not None and guide <= target:
-            # The mean-value form of D is at least as tight as the direct one (it is met with
-            # it), so it is formed before the sphere covering, which then runs once.
-            b.enc = enc = plant.refine_D(enc)
-            b.phi = min(b.phi, _phi_frobenius(enc.D))
-            if b.phi <= target:
-                return True
-        b.phi = min(b.phi, _phi_ub(enc.D, target, guide))
+        b.phi = min(b.phi, _phi_ub(enc.D, target, guide, enc.D_mv))
         return True
 
     def sigma_check(b: _Box) -> None:
