@@ -205,7 +205,7 @@ def _ball_outside_note(problem: Problem) -> str:
     return (f"the error ball ‖x − x∞‖ ≤ e_max = {ws.e_max:g} m around the task's equilibrium "
             f"(k_min to k_max) leaves the workspace box by up to {worst * 1e3:.3g} mm: the bounds "
             "do not cover the whole motion the theorem allows; enlarge the box or lower "
-            "workspace.e_max")
+            "workspace.e_max.")
 
 
 def _equilibria(problem: Problem) -> tuple[tuple[float, float, float], ...]:

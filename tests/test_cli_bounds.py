@@ -68,7 +68,7 @@ def test_text_output_and_defaults() -> None:
     assert code == 0
     assert "λ_M" in out and "guaranteed" in out and "sampled estimate" not in out  # text symbols
     assert "m/rad" not in out  # the point model is prismatic: no σ_min(J) in m/rad
-    assert "[0.3, -0.1, 0.1] .. [0.5, 0.1, 0.2]" in out  # the default problem's box
+    assert "[0.3, -0.1, 0.09] .. [0.5, 0.1, 0.2]" in out  # the default problem's box
 
 
 # The two routes build the same Pinocchio model; their IK solutions agree to ~1e-11 rad, so

@@ -95,7 +95,7 @@ def _print_warnings(caught: list[warnings.WarningMessage]) -> None:
         seen.add(key)
         text = str(w.message).strip().splitlines()[0] if str(w.message).strip() else w.category.__name__
         if issubclass(w.category, (SolverInaccurateWarning, BoundsCoverageWarning)):  # lyapforce's own
-            typer.echo(f"warning: {text}" + ("" if text.endswith(".") else "."), err=True)
+            typer.echo(f"warning: {text}", err=True)
         else:
             typer.echo(f"warning: {text} ({w.category.__name__}).", err=True)
 
