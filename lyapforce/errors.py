@@ -133,18 +133,16 @@ class ProofError(LyapforceError):
     def __init__(self, message: str, *, partial: Any = None) -> None:
         self.partial = partial
         if partial is not None:
-            gaps = ", ".join(
-                f"{k} {100 * getattr(partial, 'gap_' + k):.2f} %"
-                for k in ("lambda_min", "lambda_max", "phi", "sigma_min_J")
-            )
+            names = (("lambda_min", "λ_m"), ("lambda_max", "λ_M"), ("phi", "Φ"), ("sigma_min_J", "σ_min(J)"))
+            gaps = ", ".join(f"{sym} {100 * getattr(partial, 'gap_' + k):.3g} %" for k, sym in names)
             # J of the point model (q = x) is dimensionless; of an arm, m/rad.
             unit = "" if getattr(partial, "robot", "") == "point" else " m/rad"
             message = (
                 f"{message} Best proven so far on branch {getattr(partial, 'branch', '?')} over "
                 f"{partial.boxes} boxes: "
-                f"lambda_min >= {partial.lambda_min:.6g} kg, lambda_max <= {partial.lambda_max:.6g} kg, "
-                f"phi <= {partial.phi:.6g} kg, sigma_min(J) >= {partial.sigma_min_J:.4g}{unit} "
-                f"(gaps {gaps})."
+                f"λ_m ≥ {partial.lambda_min:.6g} kg, λ_M ≤ {partial.lambda_max:.6g} kg, "
+                f"Φ ≤ {partial.phi:.6g} kg, σ_min(J) ≥ {partial.sigma_min_J:.4g}{unit} "
+                f"(gaps to the sampled values: {gaps})."
             )
         super().__init__(message)
 

@@ -1341,7 +1341,7 @@ def proven_bounds(
             what = f"box budget ({max_boxes} boxes)" if count >= max_boxes else f"time limit ({time_limit:g} s)"
             raise ProofBudgetError(
                 f"{robot.name}: the {what} ran out before every bound was within {100 * tol:g} % "
-                "of the attained value; raise max_boxes/time_limit, loosen tol or shrink the box.",
+                f"of the attained value; {BUDGET_HINT}.",
                 partial=partial(rest),
             )
         if float(np.max(b.hi - b.lo)) < min_width:
@@ -1419,7 +1419,7 @@ def _worst_over_branches(
         ) or "none"
         return ProofBudgetError(
             f"{robot.name}: {reason} The worst case over the branches {', '.join(names)} is not "
-            f"proved (branches proved so far: {done}); raise max_boxes/time_limit or shrink the box."
+            f"proved (branches proved: {done}); {BUDGET_HINT}."
         )
 
     n_workers = _branch_workers(workers, len(names))
@@ -1442,7 +1442,16 @@ def _worst_over_branches(
             # Every branch ran to its end: when each one left valid bounds (proved, or the best
             # proven so far), their worst case bounds the worst case — reported as partial.
             partials = [p for _, _, p in budget_out]
-            err = not_proved("; ".join(f"branch {b}: {m}" for b, m, _ in budget_out))
+            best = "; ".join(
+                f"{b}: " + ("no proven bounds yet" if p is None else
+                            f"λ_m ≥ {p.lambda_min:.4g} kg, λ_M ≤ {p.lambda_max:.4g} kg, Φ ≤ {p.phi:.4g} kg "
+                            f"over {p.boxes} boxes")
+                for b, _, p in budget_out
+            )
+            err = not_proved(
+                f"the budget ran out on branch(es) {', '.join(b for b, _, _ in budget_out)} before every "
+                f"bound was within {100 * tol:g} % of the attained value (best so far, {best})."
+            )
             if all(p is not None for p in partials):
                 combined = _worst_case(parts + partials, names, ws, t0)  # type: ignore[operator]
                 order = {b: k for k, b in enumerate(names)}
@@ -1532,6 +1541,10 @@ def _branch_workers(workers: int | None, branches: int) -> int:
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise SpecError("workers", f"must be an integer >= 1, got {workers!r}.")
     return min(int(workers), branches)
+
+
+#: What to try when a proof runs out of budget (the command line names its flags instead).
+BUDGET_HINT = "raise max_boxes or time_limit, loosen tol, or shrink the box"
 
 
 #: The arm of the branch proofs running in forked processes (inherited, never pickled).

@@ -86,7 +86,8 @@ def test_cli_proof_budget_exhausted_reports_partial_bounds_and_exit_code() -> No
             "--proof", "--max-boxes", "3", "--tol", "0.001")
     code, out, err = _run(*args)
     assert code == EXIT_PROOF_INCOMPLETE == 3
-    assert "Best proven so far on branch right_down" in err and "lambda_max <=" in err
+    assert "Best proven so far on branch right_down" in err and "λ_M ≤" in err
+    assert "lambda_max" not in err and "max_boxes" not in err and "--time-limit" in err
     assert "--time-limit" in err and "Traceback" not in err and out == ""
     code, out, err = _run(*args, "--json")
     assert code == EXIT_PROOF_INCOMPLETE

@@ -299,7 +299,10 @@ def _prove(
             doc = to_dict(exc.partial)
             doc.update(complete=False, error=str(exc))
             emit_json(doc)
-        fail(f"{exc} Raise --time-limit or --max-boxes, or loosen --tol.", EXIT_PROOF_INCOMPLETE)
+        from ..proof import BUDGET_HINT
+
+        text = str(exc).replace(BUDGET_HINT, "raise --time-limit or --max-boxes, loosen --tol, or shrink the box")
+        fail(text, EXIT_PROOF_INCOMPLETE)
         return
     if as_json:
         doc = to_dict(result)
