@@ -62,9 +62,15 @@ The proof, for a Pinocchio arm on one IK branch over the workspace box ``W``:
    centre's value is the first-order change of the eigenvalues rather than the entries' radii.
 
 The analytic :class:`~lyapforce.robots.PointRobot` (``q = x``) is searched directly over
-boxes of ``W``. Boxes are bisected, worst first, until on each box the proven bound is
-within ``tol`` (relative) of the best value actually attained (the sampled estimate, or a
-box centre inside ``W`` when that is more extreme), or a budget runs out.
+boxes of ``W``. Boxes are bisected, worst first, until on each box the proven bounds of
+λ_m, λ_M and Φ are within ``tol`` (relative) of the best values actually attained (the
+sampled estimate, or a box centre inside ``W`` when that is more extreme), or a budget runs
+out; σ_min(J) has to be proved positive on every box (no singularity, and the covering
+argument below) and is reported with its gap, but no box is split for σ alone. For the
+worst case over branches, each branch is told the worst case's sampled extremes
+(``attained``): a branch that does not set the worst case stops once its bounds are within
+``tol`` of the worst case's — a stopping rule only, no bound rests on it — and the branches
+run as one process each, so that those that stop early leave their CPU to the others.
 
 **Reachability, proved.** That every point of ``W`` has an IK solution in ``Q0`` follows
 from three hypotheses, each checked by the code (a failing one refuses the box with a
@@ -246,8 +252,8 @@ class ProvenBounds:
 
     @property
     def within_tol(self) -> bool:
-        """Whether every gap is at most ``tol``."""
-        return max(self.gap_lambda_min, self.gap_lambda_max, self.gap_phi, self.gap_sigma_min_J) <= self.tol
+        """Whether the gaps of λ_m, λ_M and Φ are at most ``tol`` (σ_min(J) need only be > 0)."""
+        return max(self.gap_lambda_min, self.gap_lambda_max, self.gap_phi) <= self.tol
 
     def to_plant_bounds(self) -> PlantBounds:
         """The bounds as a :class:`~lyapforce.spec.PlantBounds` (source names the proof)."""
@@ -1048,14 +1054,19 @@ class _Attained:
 
 
 def _excess(b: _Box, a: _Attained, tol: float) -> float:
-    """How far the box's bounds are from the tolerance (<= 0: done)."""
+    """How far the box's bounds are from the tolerance (<= 0: done).
+
+    The gap target applies to λ_m, λ_M and Φ, the plant bounds the certificate and the
+    analyses use. σ_min(J) must be proved positive on the box (no singularity; the covering
+    argument of reachability needs it), and its proven value is reported with its gap, but
+    the search does not refine a box for σ alone.
+    """
     if b.enc is None or b.sigma <= 0.0 or not a.known:
         return math.inf
     return max(
         (a.lam_min - b.lam_min) / a.lam_min,
         (b.lam_max - a.lam_max) / a.lam_max,
         (b.phi - a.phi) / a.phi if a.phi > 0 else (0.0 if b.phi <= 0 else math.inf),
-        (a.sigma - b.sigma) / a.sigma,
     ) - tol
 
 
@@ -1079,6 +1090,7 @@ def proven_bounds(
     sampled: BoundsResult | None = None,
     run_sampled: bool = True,
     workers: int | None = None,
+    attained: Sequence[float] | None = None,
 ) -> ProvenBounds:
     """Prove λ_m, λ_M (37), Φ (28) and a lower bound of σ_min(J) over ``workspace``.
 
@@ -1100,7 +1112,8 @@ def proven_bounds(
         Equilibrium position, m: checks that the error ball ``‖x − x_inf‖ ≤ e_max`` lies
         inside the box (the bounds only cover the motion while it does).
     tol : float
-        Relative gap target (> 0) between each proven bound and the best attained value.
+        Relative gap target (> 0) between each proven bound of λ_m, λ_M and Φ and the best
+        attained value; σ_min(J) is proved positive and reported with its gap, not refined to it.
     max_boxes : int
         Budget: boxes evaluated.
     time_limit : float
@@ -1112,9 +1125,15 @@ def proven_bounds(
         Run the sampled estimate when none is given (it only guides the search).
     workers : int, optional
         For ``branch="worst"``: processes proving the branches side by side (forked from this
-        one; default: one per branch, at most one per CPU; 1: one after the other here). Side
-        by side, each branch gets ``workers / branches`` of the time budget and
-        ``1 / branches`` of the box budget, and all end by the one deadline.
+        one; default: one per branch; 1: one after the other here). Side by side, each branch
+        gets ``workers / branches`` of the time budget and ``1 / branches`` of the box budget,
+        and all end by the one deadline.
+    attained : sequence of 4 floats, optional
+        ``(λ_m, λ_M, φ, σ_min(J))`` attained elsewhere (kg, kg, kg/m, m/rad; φ = Φ/e_max),
+        which the search's stopping rule counts as attained: for ``branch="worst"`` each
+        branch is given the worst case's sampled extremes, so that a branch that does not set
+        the worst case stops as soon as its bounds are within ``tol`` of the worst case's
+        (its own gaps may stay larger). Only the stopping rule uses them; no bound rests on them.
 
     Returns
     -------
@@ -1195,6 +1214,12 @@ def proven_bounds(
             (sampled.phi_at.value if sampled.phi_at is not None else sampled.phi / sf) / s_em,
             sampled.sigma_min_J if sampled.sigma_min_J is not None else math.inf,
         )
+
+    if attained is not None:
+        floor = [float(v) for v in attained]
+        if len(floor) != 4 or not all(math.isfinite(v) and v > 0 for v in floor):
+            raise SpecError("attained", f"expected four finite values > 0, got {attained!r}.")
+        att.update(*floor)
 
     deadline = t0 + float(time_limit)
     roots = plant.root_boxes(deadline)
@@ -1422,11 +1447,12 @@ def _worst_over_branches(
             f"proved (branches proved: {done}); {BUDGET_HINT}."
         )
 
+    floor = _worst_attained(robot, ws, em) if run_sampled else None
     n_workers = _branch_workers(workers, len(names))
     budget_out: list[tuple[str, str, ProvenBounds | None]] = []
     if n_workers > 1:
         kw = {"e_max": em, "x_inf": x_inf, "tol": tol, "max_boxes": max(1, max_boxes // len(names)),
-              "run_sampled": run_sampled}
+              "run_sampled": run_sampled, "attained": floor}
         for b, out in zip(names, _prove_branches_forked(robot, ws, names, kw, t0 + time_limit, n_workers),
                           strict=True):
             if isinstance(out, ProvenBounds):
@@ -1469,13 +1495,31 @@ def _worst_over_branches(
             parts.append(
                 proven_bounds(
                     robot, ws, branch=b, e_max=em, x_inf=x_inf, tol=tol, max_boxes=max_boxes - used,
-                    time_limit=left, run_sampled=run_sampled,
+                    time_limit=left, run_sampled=run_sampled, attained=floor,
                 )
             )
         except ProofBudgetError as exc:
             raise not_proved(f"branch {b}: {exc}") from None
 
     return _worst_case(parts, names, ws, t0)
+
+
+def _worst_attained(robot: Robot, ws: Workspace, em: float) -> tuple[float, float, float, float] | None:
+    """The worst case's sampled extremes ``(λ_m, λ_M, φ, σ_min)`` over every branch (None if refused).
+
+    Only a stopping rule for the branch proofs (see :func:`proven_bounds`' ``attained``).
+    """
+    try:
+        s = compute_bounds(robot, dataclasses.replace(ws, branch=WORST, e_max=em), show_progress=False)
+    except SingularWorkspaceError:
+        return None
+    vals = (s.lambda_min_at.value if s.lambda_min_at is not None else s.lambda_min,
+            s.lambda_max_at.value if s.lambda_max_at is not None else s.lambda_max,
+            (s.phi_at.value if s.phi_at is not None else s.phi) / em,
+            s.sigma_min_J)
+    if any(v is None or not (math.isfinite(v) and v > 0) for v in vals):
+        return None
+    return tuple(float(v) for v in vals)  # type: ignore[return-value]
 
 
 def _worst_case(parts: list[ProvenBounds], names: Sequence[str], ws: Workspace, t0: float) -> ProvenBounds:
@@ -1532,12 +1576,11 @@ def _worst_case(parts: list[ProvenBounds], names: Sequence[str], ws: Workspace, 
 def _branch_workers(workers: int | None, branches: int) -> int:
     """Processes for proving ``branches`` branches (see :func:`proven_bounds`'s ``workers``)."""
     import multiprocessing as mp
-    import os
 
     if "fork" not in mp.get_all_start_methods():
         return 1
-    if workers is None:
-        return max(1, min(branches, os.cpu_count() or 1))
+    if workers is None:  # one per branch: those that stop early leave their CPU to the others
+        return max(1, branches)
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise SpecError("workers", f"must be an integer >= 1, got {workers!r}.")
     return min(int(workers), branches)

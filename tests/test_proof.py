@@ -488,3 +488,35 @@ def test_worst_case_branches_side_by_side_match_one_after_the_other(arms):
     assert par.boxes == seq.boxes
     with pytest.raises(SpecError, match="workers"):
         proof.proven_bounds(robot, ws, branch=proof.WORST, workers=0, run_sampled=False)
+
+
+def test_values_attained_elsewhere_only_stop_the_search_sooner(arms):
+    """``attained`` (the worst case's extremes, given to each branch of ``branch="worst"``) is
+    a stopping rule only: a branch told of larger extremes than its own finishes in no more
+    boxes, and its bounds still enclose its own sampled values (rigour does not rest on it)."""
+    robot = arms["ur5"]
+    x = (0.42, 0.05, 0.2)
+    ws = _box(x, 0.01, _reachable(robot, x)[0])
+    own = proof.proven_bounds(robot, ws, tol=0.01, time_limit=60)
+    phi_own = own.sampled_phi / ws.e_max
+    floor = (0.5 * own.sampled_lambda_min, 1.5 * own.sampled_lambda_max, 1.5 * phi_own,
+             0.5 * own.sampled_sigma_min_J)
+    told = proof.proven_bounds(robot, ws, tol=0.01, time_limit=60, attained=floor)
+    assert told.boxes <= own.boxes
+    assert told.lambda_min <= own.sampled_lambda_min and told.lambda_max >= own.sampled_lambda_max
+    assert told.phi >= own.sampled_phi and 0 < told.sigma_min_J <= own.sampled_sigma_min_J
+    # within 1 % of the values it was told of (λ_M: 1.5 × its own)
+    assert told.lambda_max <= 1.01 * floor[1] and told.phi <= 1.01 * floor[2] * ws.e_max
+    for bad in ((1.0, 2.0, 3.0), (1.0, float("nan"), 1.0, 1.0), (1.0, 2.0, -1.0, 1.0)):
+        with pytest.raises(SpecError, match="attained"):
+            proof.proven_bounds(robot, ws, attained=bad)
+
+
+def test_the_gap_target_is_for_the_plant_bounds_and_sigma_need_only_be_positive(arms):
+    """``tol`` applies to λ_m, λ_M, Φ; σ_min(J) is proved positive and reported with its gap."""
+    robot = arms["ur5"]
+    x = (0.42, 0.05, 0.2)
+    ws = _box(x, 0.02, _reachable(robot, x)[0])
+    p = proof.proven_bounds(robot, ws, tol=0.05, time_limit=60)
+    assert p.within_tol == (max(p.gap_lambda_min, p.gap_lambda_max, p.gap_phi) <= p.tol)
+    assert p.within_tol and p.sigma_min_J > 0 and p.gap_sigma_min_J >= 0
