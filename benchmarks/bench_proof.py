@@ -19,10 +19,13 @@ on the same box), the cost of turning the estimate into a proof.
 Measured (2 cores shared with other jobs, load average 2.5-4; wall and CPU of the proof,
 every branch): with the interval inverse of J, the ×0.1 box took 2390 boxes (CPU 17 s), the
 ×0.25 box ran out at 60 s (9918 boxes, Φ gap 85 %) and the default box ended at 60 s with
-gaps λ_M 81 %, Φ 1019 %. With the second-order Taylor forms of :mod:`lyapforce.proof`:
-×0.1 396 boxes (CPU 7.1 s), ×0.25 2340 boxes (CPU 33 s, wall 36-51 s), both within 5 %; the
-default box at 60 s: gaps λ_M 6 %, Φ 14 % (6220 boxes, load 2.5) to λ_M 14-20 %, Φ 36-98 %
-(2700-3500 boxes, load 3.3-4.4) — the target is still not met there.
+gaps λ_M 81 %, Φ 1019 %. With the second-order Taylor forms: ×0.1 396 boxes, ×0.25 2340
+boxes, both within 5 %; the default box still ran out at 60 s (λ_M 6-20 %, Φ 14-98 %).
+With each branch stopped at the worst case's extremes, one process per branch and the gap
+target on λ_m, λ_M, Φ (σ_min(J) proved positive), on a quiet machine (load about 1): ×0.05
+3.8 s (32 boxes), ×0.1 3.6 s (108), ×0.25 8.0 s (600), ×0.5 18.5 s (1722), the default box
+34.7 s wall, 56 s CPU (4900 boxes), all within 5 % (default box: λ_M 3.27 %, Φ 5.00 %,
+λ_m 5.00 %; σ_min(J) 30 %, not refined for).
 """
 
 from __future__ import annotations
