@@ -151,7 +151,7 @@ def bounds_command(
     # Defaults: lyapforce.proof's (not imported here, so that --help stays light; a test
     # checks that these texts quote them).
     tol: float | None = typer.Option(
-        None, "--tol", help="--proof: relative gap target between proven and sampled values (> 0; default 0.05)."
+        None, "--tol", help="--proof: relative gap target between the proven and sampled λ_m, λ_M and Φ (> 0; default 0.05); σ_min(J) is proved positive and reported."
     ),
     time_limit: float | None = typer.Option(
         None, "--time-limit", help="--proof: budget in seconds, the sampled estimate included (> 0; default 120)."
