@@ -1172,7 +1172,7 @@ def proven_bounds(
         if xv.shape != (3,) or not np.all(np.isfinite(xv)):
             raise SpecError("x_inf", f"expected three finite coordinates (m), got {x_inf!r}.")
         xi = tuple(float(v) for v in xv)  # type: ignore[assignment]
-        ball_inside = bool(np.all(xv - em >= lo) and np.all(xv + em <= hi))
+        ball_inside = ws.ball_overshoot(xi) <= 0.0
         if not ball_inside:
             raise SpecError(
                 "x_inf",

@@ -612,6 +612,27 @@ class Workspace:
                 "(sampled: a fast estimate; proven: rigorous bounds, slower).",
             )
 
+    def ball_overshoot(self, centre: Sequence[float], radius: float | None = None) -> float:
+        """How far the ball ``‖x − centre‖ ≤ radius`` (default ``e_max``) reaches out of the box, m.
+
+        The theorem needs the bounds wherever ``‖e‖ ≤ e_max`` takes the arm around x∞; a
+        value ``<= 0`` means the ball lies inside the box (its distance to the nearest face).
+
+        Parameters
+        ----------
+        centre : (3,) sequence of float
+            The ball's centre, m.
+        radius : float, optional
+            Its radius, m (default ``e_max``).
+
+        Returns
+        -------
+        float
+        """
+        r = self.e_max if radius is None else float(radius)
+        return max(max(lo - (c - r), (c + r) - hi)
+                   for lo, c, hi in zip(self.lower, centre, self.upper, strict=True))
+
 
 @dataclass(frozen=True)
 class SimulationSpec:

@@ -196,10 +196,7 @@ def _ball_outside_note(problem: Problem) -> str:
     """
     ws = problem.workspace
     assert ws is not None
-    worst = 0.0
-    for x in _equilibria(problem):
-        for lo, c, hi in zip(ws.lower, x, ws.upper, strict=True):
-            worst = max(worst, lo - (c - ws.e_max), (c + ws.e_max) - hi)
+    worst = max(ws.ball_overshoot(x) for x in _equilibria(problem))
     if worst <= 0.0:
         return ""
     return (f"the error ball ‖x − x∞‖ ≤ e_max = {ws.e_max:g} m around the task's equilibrium "
@@ -234,7 +231,7 @@ def error_ball_inside(ws: Workspace, x_inf: tuple[float, float, float]) -> bool:
     -------
     bool
     """
-    return all(lo <= x - ws.e_max and x + ws.e_max <= hi for lo, x, hi in zip(ws.lower, x_inf, ws.upper, strict=True))
+    return ws.ball_overshoot(x_inf) <= 0.0
 
 
 def _proven_problem_bounds(problem: Problem, show_progress: bool | None) -> ProblemBounds:
