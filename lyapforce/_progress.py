@@ -12,7 +12,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Protocol
 
-__all__ = ["Progress", "progress_bar"]
+__all__ = ["Progress", "progress_bar", "SILENT"]
 
 
 class Progress(Protocol):
@@ -31,6 +31,10 @@ class _Null:
 
     def stage(self, text: str) -> None:
         return None
+
+
+#: A progress that shows nothing (for work running where no bar is, e.g. a forked worker).
+SILENT: Progress = _Null()
 
 
 class _Rich:

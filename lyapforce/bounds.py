@@ -36,12 +36,13 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from . import tolerances as tol
-from ._progress import progress_bar
+from ._forkmap import fork_map, fork_workers
+from ._progress import SILENT, progress_bar
 from .errors import RobotModelError, SingularWorkspaceError, SpecError, UnreachableWorkspaceError
 from .robots import SINGLE_BRANCH, WORST_BRANCH, PointRobot, Robot, load_robot
 from .spec import PlantBounds, Problem, RobotSpec, Workspace
@@ -453,17 +454,34 @@ def compute_bounds(
         at_centre = robot.ik_solutions(0.5 * (lo + hi))
         missed = [b for b in names if b not in at_centre]
         names = tuple(b for b in names if b in at_centre)
+    side_by_side = fork_workers(len(names)) > 1
+
+    def one(name: str, bar: Any = None) -> tuple[BranchBounds | None, int]:
+        ev = _Evaluator(robot, workspace, name)
+        try:
+            return _bound_branch(ev, pts, lo, hi, refine, sf, SILENT if bar is None else bar), ev.count
+        except UnreachableWorkspaceError:
+            if not worst:
+                raise
+            return None, ev.count
+
     with progress_bar(len(names) * (n + refine_starts), f"bounds {robot.name}: sampling", show=show_progress) as bar:
-        for name in names:
-            bar.stage(f"bounds {robot.name}: branch {name}")
-            ev = _Evaluator(robot, workspace, name)
-            try:
-                found.append(_bound_branch(ev, pts, lo, hi, refine, sf, bar))
-            except UnreachableWorkspaceError:
-                if not worst:
-                    raise
-                missed.append(name)
-            evaluations += ev.count
+        if side_by_side:
+            # The branches are independent: one forked process each (lyapforce._forkmap).
+            bar.stage(f"bounds {robot.name}: branches {', '.join(names)} side by side")
+            outcomes = fork_map(one, [(name,) for name in names])
+            bar.advance(len(names) * (n + refine_starts))
+        else:
+            outcomes = []
+            for name in names:
+                bar.stage(f"bounds {robot.name}: branch {name}")
+                outcomes.append(one(name, bar))
+    for name, (bb, count) in zip(names, outcomes, strict=True):
+        if bb is None:
+            missed.append(name)
+        else:
+            found.append(bb)
+        evaluations += count
     missed = [b for b in all_names if b in missed]
     if not found:
         raise UnreachableWorkspaceError(

@@ -119,6 +119,7 @@ import numpy as np
 from flint import arb, arb_mat
 
 from . import tolerances as tol_mod
+from ._forkmap import fork_map
 from ._intervals import ChainEvaluator, QMat, chain_from_pinocchio, down, hull, up
 from .bounds import BoundsResult, compute_bounds, phi_unit
 from .errors import (
@@ -1590,22 +1591,15 @@ def _branch_workers(workers: int | None, branches: int) -> int:
 BUDGET_HINT = "raise max_boxes or time_limit, loosen tol, or shrink the box"
 
 
-#: The arm of the branch proofs running in forked processes (inherited, never pickled).
-_FORKED: dict[str, Robot] = {}
-
-
 def _prove_branch(
-    branch: str, ws: Workspace, kw: dict, deadline: float, share: float
+    robot: Robot, branch: str, ws: Workspace, kw: dict, deadline: float, share: float
 ) -> ProvenBounds | tuple:
     """One branch's proof in a worker: the result, or ``(error class, message, extra, partial)``."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent takes Ctrl-C and ends the pool
     left = min(deadline - time.perf_counter(), share)
     if left <= 0:
         return ("ProofBudgetError", "the time budget ran out before this branch started.", {}, None)
     try:
-        return proven_bounds(_FORKED["robot"], ws, branch=branch, time_limit=left, **kw)
+        return proven_bounds(robot, ws, branch=branch, time_limit=left, **kw)
     except ProofError as exc:
         extra = ({"x": exc.x, "q": exc.q, "sigma": exc.sigma}
                  if isinstance(exc, ProofSingularError) else {})
@@ -1615,30 +1609,13 @@ def _prove_branch(
 def _prove_branches_forked(
     robot: Robot, ws: Workspace, names: Sequence[str], kw: dict, deadline: float, workers: int
 ) -> list[ProvenBounds | tuple]:
-    """The branch proofs on ``workers`` forked processes, in the order of ``names``."""
-    import concurrent.futures as cf
-    import multiprocessing as mp
-
-    _FORKED["robot"] = robot
-    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork"))
+    """The branch proofs on ``workers`` forked processes (:mod:`lyapforce._forkmap`), in order."""
     # Each branch gets its share of the time (workers × budget / branches), so that every one
-    # starts and, when the budget runs out, leaves its best bounds for the worst case.
+    # starts and, when the budget runs out, leaves its best bounds for the worst case. The
+    # workers inherit the arm; only the branch name goes to them.
     share = (deadline - time.perf_counter()) * workers / len(names)
-    futures = [pool.submit(_prove_branch, b, ws, kw, deadline, share) for b in names]
-    try:
-        out = [f.result() for f in futures]
-    except BaseException:
-        procs = list((getattr(pool, "_processes", None) or {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
-        for proc in procs:
-            proc.terminate()
-        for proc in procs:
-            proc.join(timeout=5.0)
-        raise
-    finally:
-        _FORKED.clear()
-    pool.shutdown(wait=True)
-    return out
+    return fork_map(lambda b: _prove_branch(robot, b, ws, kw, deadline, share),
+                    [(b,) for b in names], workers=workers)
 
 
 def _fmt(v: np.ndarray | Sequence[float]) -> str:

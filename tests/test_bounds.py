@@ -335,3 +335,17 @@ def test_estimate_is_stable_under_denser_sampling(name: str) -> None:
     b = compute_bounds(robot, ws, samples=2048, seed=1)
     for key in ("lambda_min", "lambda_max", "phi", "sigma_min_J"):
         assert getattr(a, key) == pytest.approx(getattr(b, key), rel=1e-6), key
+
+
+def test_branches_side_by_side_give_the_serial_result(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The branches of ``worst`` run in forked processes (lyapforce._forkmap) when there is
+    more than one CPU; the result is the one of the branches run one after another, exactly."""
+    import lyapforce.bounds as bounds_mod
+
+    ws = replace(default_problem().workspace, lower=(0.35, -0.05, 0.1), upper=(0.45, 0.05, 0.15))
+    monkeypatch.setattr(bounds_mod, "fork_workers", lambda items, workers=None: 2)
+    forked = compute_bounds(ur5(), ws, samples=16)
+    monkeypatch.setattr(bounds_mod, "fork_workers", lambda items, workers=None: 1)
+    serial = compute_bounds(ur5(), ws, samples=16)
+    assert len(serial.branches) == 4
+    assert forked == serial

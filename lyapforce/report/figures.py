@@ -7,8 +7,9 @@ so the HTML embeds it inline and typst embeds the same bytes.
 
 from __future__ import annotations
 
+import functools
 import io
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import matplotlib
 
@@ -16,6 +17,7 @@ matplotlib.use("Agg")
 
 from matplotlib.figure import Figure  # noqa: E402
 
+from .._forkmap import fork_map  # noqa: E402
 from ..job import JobResult, Run  # noqa: E402
 from ..plots import plot_envelope, plot_region_grid, simulation_figure  # noqa: E402
 
@@ -86,7 +88,9 @@ def report_figures(job: JobResult) -> list[dict[str, str]]:
         ``{"id", "svg", "caption"}``; ``id`` is ``"region"`` for the region picture,
         ``"envelope"`` for the envelope's and the scenario name otherwise.
     """
-    out: list[dict[str, str]] = []
+    # (id, how to draw it, caption); drawn side by side in forked processes (each figure
+    # takes about a second of matplotlib layout and SVG output).
+    todo: list[tuple[str, Callable[[], Figure], str]] = []
     scenarios: list[str] = []
     for run in job.runs:
         if run.scenario not in scenarios:
@@ -100,12 +104,14 @@ def report_figures(job: JobResult) -> list[dict[str, str]]:
             "certificate's ρ (the proof's function while in contact), penetration nᵀ(x − x0) "
             "(contact while positive)."
         )
-        out.append({"id": sc, "svg": to_svg(runs_figure(runs), sc), "caption": caption})
+        todo.append((sc, functools.partial(runs_figure, runs), caption))
     if job.region is not None:
         comparison = None if job.beyond is None else job.beyond.comparison
-        out.append({"id": "region", "svg": to_svg(plot_region_grid(job.region, comparison), "region"),
-                    "caption": ""})
+        todo.append(("region", functools.partial(plot_region_grid, job.region, comparison), ""))
     env = job.envelope
     if env is not None and env.impact is not None:
-        out.append({"id": "envelope", "svg": to_svg(plot_envelope(env), "envelope"), "caption": ""})
-    return out
+        todo.append(("envelope", functools.partial(plot_envelope, env), ""))
+    # The workers inherit ``todo``: only the index goes to them and only the SVG text back.
+    svgs = fork_map(lambda i: to_svg(todo[i][1](), todo[i][0]), [(i,) for i in range(len(todo))])
+    return [{"id": name, "svg": svg, "caption": caption}
+            for (name, _, caption), svg in zip(todo, svgs, strict=True)]

@@ -1,0 +1,138 @@
+"""Independent pieces of work side by side in forked processes (one home for the pool).
+
+The IK branches of the bounds search, the branch proofs and the report's figures are
+independent of each other and each takes a second or more, so on a machine with several
+cores they run side by side. The workers are forked: they inherit the loaded arm, the
+compiled kernels and the job's results without pickling them, and start in milliseconds.
+Only what a worker returns is pickled back.
+
+A worker ignores SIGINT (a Ctrl-C reaches the whole process group): the parent takes it,
+ends every worker (terminate, then kill after a grace) and raises ``KeyboardInterrupt``, so
+nothing is left behind. Warnings a worker raises are recorded there and re-issued in the
+parent, in order, so the command line's warning policy sees them as if the work had run
+in-process. Without ``fork`` (Windows, macOS spawn default) or with one worker the work
+runs in this process, one item after another, with the same results.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import warnings
+from collections.abc import Callable, Sequence
+from typing import Any, TypeVar
+
+__all__ = ["fork_map", "fork_workers"]
+
+T = TypeVar("T")
+
+#: Seconds a terminated worker is given before it is killed.
+GRACE = 5.0
+
+#: The function of the running :func:`fork_map` (inherited by the forked workers).
+_TASK: list[Callable[..., Any]] = []
+
+
+def fork_workers(items: int, workers: int | None = None) -> int:
+    """How many processes :func:`fork_map` uses for ``items`` pieces of work.
+
+    Parameters
+    ----------
+    items : int
+        Pieces of work.
+    workers : int, optional
+        Upper bound, which may exceed the CPUs (work that stops early then leaves its CPU
+        to the rest). Default: the CPUs this process may use.
+
+    Returns
+    -------
+    int
+        1 when ``fork`` is unavailable, else ``min(items, workers)`` (at least 1).
+    """
+    import multiprocessing as mp
+
+    if "fork" not in mp.get_all_start_methods():
+        return 1
+    if workers is None:
+        try:
+            workers = len(os.sched_getaffinity(0))
+        except AttributeError:  # pragma: no cover - platforms without sched_getaffinity
+            workers = os.cpu_count() or 1
+    return max(1, min(int(items), int(workers)))
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _call(args: tuple) -> tuple[Any, list[tuple[type[Warning], str]]]:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = _TASK[0](*args)
+    return out, [(w.category, str(w.message)) for w in caught]
+
+
+def fork_map(fn: Callable[..., T], args: Sequence[tuple], *, workers: int | None = None) -> list[T]:
+    """``[fn(*a) for a in args]``, the calls side by side in forked processes.
+
+    Parameters
+    ----------
+    fn : callable
+        The work; it runs in a forked child, so it may use anything this process has
+        loaded. Its return value must pickle.
+    args : sequence of tuple
+        The positional arguments of each call.
+    workers : int, optional
+        At most this many processes (default: one per CPU); see :func:`fork_workers`.
+        With one, the calls run in this process.
+
+    Returns
+    -------
+    list
+        The results, in the order of ``args``.
+
+    Raises
+    ------
+    Exception
+        The first call's exception (in the order of ``args``), re-raised in this process;
+        the other workers are ended first.
+    KeyboardInterrupt
+        On Ctrl-C, once every worker has been ended.
+    """
+    n = fork_workers(len(args), workers)
+    if n <= 1:
+        return [fn(*a) for a in args]
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    _TASK[:] = [fn]
+    pool = cf.ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("fork"),
+                                  initializer=_ignore_sigint)
+    try:
+        futures = [pool.submit(_call, tuple(a)) for a in args]
+        done = [f.result() for f in futures]
+    except BaseException:
+        _end(pool)
+        raise
+    finally:
+        _TASK.clear()
+    pool.shutdown(wait=True)
+    out: list[T] = []
+    for value, caught in done:
+        for category, message in caught:
+            warnings.warn(message, category, stacklevel=2)
+        out.append(value)
+    return out
+
+
+def _end(pool: Any) -> None:
+    """End the pool's workers now: cancel what is queued, terminate, then kill after a grace."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        proc.terminate()
+    for proc in procs:
+        proc.join(timeout=GRACE)
+        if proc.is_alive():
+            proc.kill()
+            proc.join(timeout=GRACE)

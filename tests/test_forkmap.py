@@ -1,0 +1,69 @@
+"""lyapforce._forkmap: independent work side by side in forked processes."""
+
+from __future__ import annotations
+
+import os
+import warnings
+
+import pytest
+
+from lyapforce import _forkmap
+from lyapforce._forkmap import fork_map, fork_workers
+from lyapforce.errors import UnreachableWorkspaceError
+
+needs_fork = pytest.mark.skipif(fork_workers(2, 2) < 2, reason="this platform has no fork start method")
+
+
+@needs_fork
+def test_results_come_back_in_order_from_other_processes() -> None:
+    parent = os.getpid()
+    big = list(range(10_000))  # inherited by the workers, never sent to them
+
+    def work(i: int) -> tuple[int, int, int]:
+        return i, os.getpid(), big[i] * 2
+
+    out = fork_map(work, [(i,) for i in range(5)], workers=2)
+    assert [o[0] for o in out] == list(range(5))
+    assert [o[2] for o in out] == [0, 2, 4, 6, 8]
+    assert all(pid != parent for _, pid, _ in out)
+
+
+def test_one_worker_runs_here_with_the_same_results() -> None:
+    parent = os.getpid()
+    out = fork_map(lambda i: (i * i, os.getpid()), [(i,) for i in range(4)], workers=1)
+    assert [o[0] for o in out] == [0, 1, 4, 9]
+    assert {o[1] for o in out} == {parent}
+
+
+@needs_fork
+def test_an_error_in_a_worker_is_raised_here_with_its_message() -> None:
+    def work(i: int) -> int:
+        if i == 2:
+            raise UnreachableWorkspaceError(f"point {i} is out of reach")
+        return i
+
+    with pytest.raises(UnreachableWorkspaceError, match="point 2 is out of reach"):
+        fork_map(work, [(i,) for i in range(4)], workers=2)
+    assert _forkmap._TASK == []  # nothing of the failed call is left behind
+
+
+@needs_fork
+def test_warnings_of_the_workers_are_reissued_here_in_order() -> None:
+    def work(i: int) -> int:
+        warnings.warn(f"note {i}", UserWarning, stacklevel=1)
+        return i
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert fork_map(work, [(i,) for i in range(3)], workers=2) == [0, 1, 2]
+    assert [str(w.message) for w in caught] == ["note 0", "note 1", "note 2"]
+    assert all(w.category is UserWarning for w in caught)
+
+
+def test_fork_workers_counts() -> None:
+    assert fork_workers(0) == 1
+    assert fork_workers(1, 8) == 1
+    if fork_workers(2, 2) == 2:  # a platform with fork
+        assert fork_workers(4, 3) == 3
+        assert fork_workers(3, 8) == 3
+        assert fork_workers(100) == len(os.sched_getaffinity(0))
