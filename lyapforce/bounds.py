@@ -33,6 +33,7 @@ result is the worst case over the rest: the smallest λ_m and σ_min(J), the lar
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -40,12 +41,13 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from . import _cache
 from . import tolerances as tol
 from ._forkmap import fork_map, fork_workers
 from ._progress import SILENT, progress_bar
 from .errors import RobotModelError, SingularWorkspaceError, SpecError, UnreachableWorkspaceError
 from .robots import SINGLE_BRANCH, WORST_BRANCH, PointRobot, Robot, load_robot
-from .spec import PlantBounds, Problem, RobotSpec, Workspace
+from .spec import PlantBounds, Problem, RobotSpec, Workspace, to_dict
 from .status import BoundsKind
 
 __all__ = [
@@ -416,6 +418,15 @@ def compute_bounds(
         If the named branch is not one of ``robot.branch_names``.
     SpecError
         For ``samples < 0``, ``safety_factor < 1`` or a workspace that is not a Workspace.
+
+    Notes
+    -----
+    The search is deterministic, so its result is kept in the user's cache folder
+    (:mod:`lyapforce._cache`) under a key made of the arm model's fingerprint
+    (:meth:`~lyapforce.robots.Robot.fingerprint`), the box, these settings, the library
+    versions and the source of the modules that compute it; a later call with the same
+    key reads it back instead of searching again (the same result, field for field).
+    ``LYAPFORCE_CACHE=off`` turns this off. Errors are never cached.
     """
     if not isinstance(workspace, Workspace):
         raise SpecError("workspace", f"expected a Workspace, got {type(workspace).__name__}.")
@@ -424,6 +435,49 @@ def compute_bounds(
     sf = float(safety_factor)
     if not math.isfinite(sf) or sf < 1.0:
         raise SpecError("safety_factor", f"must be a finite number >= 1 (1 means none), got {safety_factor!r}.")
+    key = _cache_key(robot, workspace, samples, seed, refine, sf)
+    if key is not None:
+        hit = _cache.load("bounds", key)
+        if hit is not None:
+            with contextlib.suppress(ValueError):
+                return _cache.from_dict(BoundsResult, hit)
+    result = _compute_bounds(robot, workspace, samples, seed, refine, sf, show_progress)
+    if key is not None:
+        _cache.store("bounds", key, to_dict(result))
+    return result
+
+
+def _cache_key(
+    robot: Robot, workspace: Workspace, samples: int, seed: int, refine: bool, sf: float
+) -> str | None:
+    """The disk-cache key of a search (:mod:`lyapforce._cache`), or None: not cached."""
+    fp = robot.fingerprint()
+    if fp is None or _cache.cache_dir() is None:
+        return None
+    import scipy
+
+    from . import __version__
+
+    return _cache.cache_key({
+        "robot": fp,
+        "workspace": to_dict(workspace),
+        "samples": int(samples), "seed": int(seed), "refine": bool(refine), "safety_factor": sf,
+        "versions": [__version__, np.__version__, scipy.__version__, _pinocchio_version()],
+        "source": _cache.source_digest("bounds", "robots", "spec", "status", "tolerances"),
+    })
+
+
+def _pinocchio_version() -> str:
+    import pinocchio
+
+    return str(pinocchio.__version__)
+
+
+def _compute_bounds(
+    robot: Robot, workspace: Workspace, samples: int, seed: int, refine: bool, sf: float,
+    show_progress: bool | None,
+) -> BoundsResult:
+    """:func:`compute_bounds` without the disk cache (arguments validated)."""
     worst = workspace.branch == WORST_BRANCH
     if worst:
         names = robot.branch_names

@@ -259,6 +259,14 @@ class Robot(ABC):
     def with_payload(self, mass_kg: float) -> Robot:
         """A copy carrying an extra point mass ``mass_kg`` at the operational point."""
 
+    def fingerprint(self) -> str | None:
+        """SHA-256 of everything that defines this model's kinematics and inertia, or None.
+
+        Two models with the same fingerprint give the same B(x), IK and joint limits; the
+        disk cache of bounds (:mod:`lyapforce._cache`) keys on it. None: not cached.
+        """
+        return None
+
     def _branch_geometry(self, q: np.ndarray) -> tuple[np.ndarray, ...] | None:
         """``(a1, a2, a3, c1, s, e, p)`` at ``q`` for the branch tests (None: no such joints).
 
@@ -678,6 +686,20 @@ class PinocchioRobot(Robot):
         self._seeds = {k: [np.asarray(s, dtype=float) for s in v] for k, v in (seeds or {}).items()}
         self._lwa = pin.LOCAL_WORLD_ALIGNED
         self._pin = pin
+
+    def fingerprint(self) -> str:
+        """SHA-256 of the whole serialised Pinocchio model (joints, placements, inertias, limits,
+        frames), the operational frame, the name, IK seeds and reference pose."""
+        import hashlib
+
+        h = hashlib.sha256(self.model.saveToString().encode("utf-8"))
+        h.update(f"\0{self.name}\0{self.frame}\0{self.description}\0".encode())
+        h.update(np.asarray(self.reference_q, dtype=float).tobytes())
+        for branch in sorted(self._seeds):
+            h.update(branch.encode())
+            for seed in self._seeds[branch]:
+                h.update(np.asarray(seed, dtype=float).tobytes())
+        return h.hexdigest()
 
     def __getstate__(self) -> dict:
         # Picklable for worker processes: the model travels, the work data is rebuilt.
