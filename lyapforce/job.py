@@ -58,7 +58,7 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import numpy as np
 
 from . import __version__
-from ._progress import Progress, progress_bar
+from ._progress import progress_bar
 from .attraction import RegionOfAttraction, region_of_attraction
 from .bounds import BoundsResult
 from .campaign import CampaignResult, CampaignSummary, Uncertainty, run_campaign
@@ -335,6 +335,8 @@ class JobResult:
         Warnings raised along the way (solver inaccurate, a stage skipped, ...).
     settings : JobSettings, optional
         The sizes of the work done (:data:`QUICK` or :data:`FULL`).
+    side_by_side : SideBySide, optional
+        The stages that ran at the same time, and their wall time together.
     """
 
     problem: Problem
@@ -356,6 +358,18 @@ class JobResult:
     timings: tuple[tuple[str, float], ...] = ()
     notes: tuple[str, ...] = field(default=())
     settings: JobSettings | None = None
+    side_by_side: SideBySide | None = None
+
+    @property
+    def total_seconds(self) -> float:
+        """The job's time, s: the sum of ``timings`` less the overlap of the stages that ran
+        side by side (:attr:`side_by_side`)."""
+        total = sum(t for _, t in self.timings)
+        sb = self.side_by_side
+        if sb is not None:
+            own = sum(t for name, t in self.timings if name in sb.stages)
+            total -= max(own - sb.wall_seconds, 0.0)
+        return total
 
     @property
     def bounds(self) -> ProblemBounds:
@@ -591,30 +605,6 @@ def _simulation_problem(problem: Problem, notes: list[str]) -> Problem:
     if note:
         notes.append(note)
     return sim
-
-
-def _runs_stage(
-    problem: Problem, gains: Gains, rho: float | None, settings: JobSettings, progress: Progress
-) -> tuple[Run, ...]:
-    """Stage 5a: the paper's law against full compensation, and unplanned contact."""
-    assert problem.robot is not None  # _simulation_problem supplies one
-    robot = load_robot(problem.robot)
-    out = []
-    for i, (scenario, controller) in enumerate((("contact", "paper"), ("contact", "full"), ("unplanned", "paper"))):
-        progress.stage(f"main job: simulation {i + 1}/3 ({scenario}, {controller} controller)")
-        res = simulate(
-            problem,
-            gains,
-            controller=controller,
-            scenario=scenario,
-            rho=rho,
-            robot=robot,
-            duration=settings.duration,
-        )
-        scope = simulation_scope(res.summary.sample_period)
-        out.append(Run(summary=res.summary, trace=trace_of(res, settings.trace_points), scope=scope))
-        progress.advance()
-    return tuple(out)
 
 
 def simulation_scope(sample_period: float) -> Scope:
@@ -853,6 +843,82 @@ FULL_COMPENSATION_NOTE = (
     "where the contact force, not cancelled, adds k. With small k_F the first can fail where the second holds."
 )
 
+#: The stages :func:`run_job` runs side by side (they depend on the design and the region only).
+SIDE_BY_SIDE = ("simulations", "beyond", "envelope")
+
+
+@dataclass(frozen=True)
+class SideBySide:
+    """Stages of the job that ran at the same time, in forked processes (:mod:`lyapforce._forkmap`).
+
+    Attributes
+    ----------
+    stages : tuple of str
+        Their names in :attr:`JobResult.timings` (each row is that stage's own time).
+    processes : int
+        Processes they ran on (1: one after another, in the job's process).
+    wall_seconds : float
+        Their wall time together, s.
+    """
+
+    stages: tuple[str, ...]
+    processes: int
+    wall_seconds: float
+
+
+_SIMULATED = (("contact", "paper"), ("contact", "full"), ("unplanned", "paper"))
+
+
+def _side_by_side(
+    sim_problem: Problem, problem: Problem, pb: PlantBounds, made: Design, region: RegionGrid,
+    settings: JobSettings, kind: BoundsKind,
+) -> tuple[tuple[Run, ...], Beyond, Envelope | None, list[tuple[str, float]], list[str], int]:
+    """Stages 5a, 7 and 8 side by side: the three runs, beyond the paper, the envelope.
+
+    Each task runs in a forked worker (the arm, the kernels and the design are inherited),
+    with its own notes and timer; the results come back in a fixed order, so the job is the
+    same whether they ran side by side or one after another.
+    """
+    from . import _fastsim
+    from ._forkmap import fork_map, fork_workers
+
+    assert sim_problem.robot is not None  # _simulation_problem supplies one
+    robot = load_robot(sim_problem.robot)
+    _fastsim.prepare(0)  # loaded here when cached on disk, so that the workers inherit it
+    tasks: list[tuple[str, Callable[[list[str]], Any]]] = [
+        ("simulations", lambda nt, sc=sc, ct=ct: _run_one(sim_problem, made, settings, robot, sc, ct))
+        for sc, ct in _SIMULATED
+    ]
+    tasks.append(("beyond", lambda nt: _beyond_stage(problem, pb, made.gains, region, settings, kind,
+                                                    made.certified)))
+    tasks.append(("envelope", lambda nt: _envelope_stage(problem, made, settings, nt)))
+    # Longest first, so that two processes finish together (envelope ~2 s, beyond ~1.5 s, runs ~0.5 s).
+    order = [4, 3, 0, 1, 2]
+
+    def task(i: int) -> tuple[Any, list[str], float]:
+        t0 = time.perf_counter()
+        nt: list[str] = []
+        out = tasks[i][1](nt)
+        return out, nt, time.perf_counter() - t0
+
+    done = dict(zip(order, fork_map(task, [(i,) for i in order]), strict=True))
+    processes = fork_workers(len(order))
+    runs = tuple(done[i][0] for i in range(3))
+    timings = [("simulations", sum(done[i][2] for i in range(3))), ("beyond", done[3][2]),
+               ("envelope", done[4][2])]
+    notes = [n for i in range(5) for n in done[i][1]]
+    return runs, done[3][0], done[4][0], timings, notes, processes
+
+
+def _run_one(problem: Problem, made: Design, settings: JobSettings, robot: Any, scenario: str,
+             controller: str) -> Run:
+    """One of stage 5a's runs: the paper's law or full compensation in one scenario."""
+    res = simulate(problem, made.gains, controller=controller, scenario=scenario, rho=made.rho,
+                   robot=robot, duration=settings.duration)
+    scope = simulation_scope(res.summary.sample_period)
+    return Run(summary=res.summary, trace=trace_of(res, settings.trace_points), scope=scope)
+
+
 STAGES = ("bounds", "derivation", "design", "certificate", "simulations", "campaign", "region", "beyond",
           "envelope")
 
@@ -939,11 +1005,20 @@ def run_job(
         if made.certified == bool(failures):
             notes.append("The check's verdict and the certificate's re-check disagree; the report trusts the re-check.")
         sim_problem = _simulation_problem(problem, notes)
-        # The simulations use the workflow's ρ (None when not certified), as `lyapforce simulate`.
-        bar.stage("main job: simulations")
-        runs = _timed(
-            timings, "simulations", lambda: _runs_stage(sim_problem, made.gains, made.rho, settings, bar)
+        bar.stage("main job: region of certified gains")
+        region = _timed(timings, "region", lambda: _region_stage(problem, pb, made.gains, settings))
+        bar.advance()
+        # Stages 5a, 7 and 8 depend on the design and the region only, not on each other: they
+        # run side by side in forked processes (one per CPU), each timed on its own.
+        bar.stage("main job: simulations, beyond the theorem and envelope, side by side")
+        t_side = time.perf_counter()
+        runs, beyond, envelope, side_timings, side_notes, processes = _side_by_side(
+            sim_problem, problem, pb, made, region, settings, pbounds.kind
         )
+        side_wall = time.perf_counter() - t_side
+        timings.extend(side_timings)
+        notes.extend(side_notes)
+        bar.advance(5)  # three runs, beyond, envelope
         if quick:
             # Quick runs are previews: too short to settle, so "not converged" says nothing
             # about stability and the stability explanation below would mislead.
@@ -954,18 +1029,6 @@ def run_job(
         campaign = _timed(
             timings, "campaign", lambda: _campaign_stage(sim_problem, made.gains, made.rho, settings),
         )
-        bar.advance()
-        bar.stage("main job: region of certified gains")
-        region = _timed(timings, "region", lambda: _region_stage(problem, pb, made.gains, settings))
-        bar.advance()
-        bar.stage("main job: beyond the theorem (linearised, polytopic, sampled-data)")
-        beyond = _timed(
-            timings, "beyond", lambda: _beyond_stage(problem, pb, made.gains, region, settings, pbounds.kind,
-                                                    made.certified)
-        )
-        bar.advance()
-        bar.stage("main job: envelope (stiffness and approach-speed limits)")
-        envelope = _timed(timings, "envelope", lambda: _envelope_stage(problem, made, settings, notes))
         bar.advance()
     if designed is not None:
         timings = _handed_in_timings(timings, designed_seconds)
@@ -989,6 +1052,7 @@ def run_job(
         timings=tuple(timings),
         notes=tuple(notes),
         settings=settings,
+        side_by_side=SideBySide(stages=SIDE_BY_SIDE, processes=processes, wall_seconds=side_wall),
     )
 
 

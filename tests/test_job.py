@@ -271,9 +271,16 @@ def test_versions_and_command(job: JobResult):
     assert job.command.startswith("lyapforce report examples/point_mass.toml")
     assert dict(collect_versions(("no-such-package-xyz",)))["no-such-package-xyz"] == "not installed"
     assert [s for s, _ in job.timings] == [
-        "bounds", "derivation", "design", "certificate", "simulations", "campaign", "region", "beyond",
-        "envelope",
+        "bounds", "derivation", "design", "certificate", "region", "simulations", "beyond", "envelope",
+        "campaign",
     ]
+    # simulations, beyond and envelope ran side by side: the job's time counts their overlap once
+    sb = job.side_by_side
+    assert sb is not None and sb.stages == ("simulations", "beyond", "envelope") and sb.processes >= 1
+    rows = dict(job.timings)
+    own = sum(rows[s] for s in sb.stages)
+    assert 0 < sb.wall_seconds <= own * 1.05 + 0.05  # never longer than one after another
+    assert job.total_seconds == pytest.approx(sum(rows.values()) - max(own - sb.wall_seconds, 0.0), rel=1e-12)
 
 
 def test_uncertified_gains_give_a_not_certified_report(tmp_path: Path):
@@ -447,8 +454,8 @@ def _only_the_design_stages(monkeypatch: pytest.MonkeyPatch) -> None:
     bounds and design stages does not depend on them; the test stays fast)."""
     import lyapforce.job as job_module
 
-    monkeypatch.setattr(job_module, "_runs_stage", lambda *a, **k: ())
-    for name in ("_campaign_stage", "_region_stage", "_beyond_stage", "_envelope_stage"):
+    monkeypatch.setattr(job_module, "_side_by_side", lambda *a, **k: ((), None, None, [], [], 1))
+    for name in ("_campaign_stage", "_region_stage"):
         monkeypatch.setattr(job_module, name, lambda *a, **k: None)
 
 

@@ -484,7 +484,16 @@ def build_context(job: JobResult) -> dict[str, Any]:
         "beyond": beyond,
         "envelope": _envelope(job),
         "versions": [{"name": _PACKAGE_LABEL.get(n, n), "version": v} for n, v in job.versions],
-        "timings": [{"stage": s, "seconds": fmt(t, 3)} for s, t in job.timings],
-        "total_seconds": fmt(sum(t for _, t in job.timings), 3),
+        "timings": [{"stage": _stage_label(job, s), "seconds": fmt(t, 3)} for s, t in job.timings],
+        "total_seconds": fmt(job.total_seconds, 3),
         "notes": [prose(n) for n in job.notes],
     }
+
+
+def _stage_label(job: JobResult, stage: str) -> str:
+    """A timing row's label; stages that ran at the same time say so (the total counts them once)."""
+    sb = job.side_by_side
+    if sb is None or stage not in sb.stages or sb.processes < 2:
+        return stage
+    return f"{stage} (side by side on {sb.processes} processes)"
+
