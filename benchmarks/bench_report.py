@@ -2,9 +2,17 @@
 
 Rows:
 
-* the full main job on the built-in default (UR5 on a table): bounds, derivation, tune,
-  certificate, three simulations, a campaign, the region grid; peer: the same job in
-  quick mode (ratio full / quick);
+* ``lyapforce tune --report DIR`` on the built-in default (UR5 on a table), as a user runs it:
+  a fresh process, wall time from start to exit with all three files written, median of
+  :data:`REPEAT` runs, its CPU time (children included) in the note. Target <= 10 s. The
+  caches a second run of an installation has are warm: numba's compiled kernels and the disk
+  cache of sampled bounds (:mod:`lyapforce._cache`, in a temporary folder filled by a first
+  run). Peer: the same command with the bounds cache off (``LYAPFORCE_CACHE=off``, the
+  search runs; ratio = ours / peer, a comparison of the project with itself);
+* the full main job on the built-in default (UR5 on a table) in a warm process: bounds,
+  derivation, tune, certificate, three simulations, a campaign, the region grid, beyond,
+  envelope, with each stage's time in the note; peer: the same job in quick mode (ratio
+  full / quick);
 * drawing the report's figures (matplotlib → SVG);
 * rendering the HTML and typesetting the PDF from the same figures; peer of the PDF row:
   the HTML row (ratio PDF / HTML).
@@ -12,12 +20,56 @@ Rows:
 
 from __future__ import annotations
 
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 from _row import Row, best_of
 
-#: The issue asks for the main job in "well under a minute or two".
+#: The first issue asked for the main job in "well under a minute or two" (a warm process).
 JOB_TARGET_S = 60.0
+#: ``tune --report`` end to end in a fresh process, caches warm (the speed issue's target).
+CLI_TARGET_S = 10.0
+REPEAT = 3
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _cli_job(out: Path, cache: Path, *, cache_on: bool) -> tuple[float, float]:
+    """Wall and CPU time (children included) of one ``tune --report`` in a fresh process."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "LYAPFORCE_CACHE_DIR": str(cache),
+           "LYAPFORCE_CACHE": "on" if cache_on else "off"}
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "lyapforce", "tune", "--report", str(out), "--quiet"],
+                          cwd=ROOT, env=env, capture_output=True, text=True, check=False)
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode != 0 or not (out / "report.json").is_file():
+        raise RuntimeError(f"tune --report exited {proc.returncode}: {proc.stderr[-1000:]}")
+    return wall, (r1.ru_utime + r1.ru_stime) - (r0.ru_utime + r0.ru_stime)
+
+
+def _cli_rows() -> list[Row]:
+    with tempfile.TemporaryDirectory(prefix="lyapforce-bench-") as tmp:
+        cache, out = Path(tmp) / "cache", Path(tmp) / "report"
+        _cli_job(out, cache, cache_on=True)  # fills the bounds cache (and numba's, if empty)
+        warm, off = [], []
+        for _ in range(REPEAT):  # interleaved, so both see the same load
+            warm.append(_cli_job(out, cache, cache_on=True))
+            off.append(_cli_job(out, cache, cache_on=False))
+    w, c = statistics.median(t for t, _ in warm), statistics.median(t for _, t in warm)
+    wo, co = statistics.median(t for t, _ in off), statistics.median(t for _, t in off)
+    return [Row(
+        "main job: `lyapforce tune --report DIR`, fresh process, caches warm", w, "s",
+        target=f"<= {CLI_TARGET_S:g} s", met=w <= CLI_TARGET_S, ratio=w / wo, self_peer=True,
+        note=(f"median of {REPEAT}; CPU {c:.1f} s ({os.cpu_count()} CPUs); peer: the bounds cache off "
+              f"{wo:.3g} s (CPU {co:.1f} s), ratio = ours / peer"),
+    )]
 
 
 def rows() -> list[Row]:
@@ -43,8 +95,9 @@ def rows() -> list[Row]:
     t_pdf, _ = best_of(lambda: render_pdf(job, figures=figures), 3)
     del quick
     return [
+        *_cli_rows(),
         Row(
-            "report: main job, UR5 default, end to end",
+            "report: main job (run_job), UR5 default, warm process",
             t_full,
             "s",
             target=f"< {JOB_TARGET_S:g} s",
