@@ -47,11 +47,16 @@ def fork_workers(items: int, workers: int | None = None) -> int:
     Returns
     -------
     int
-        1 when ``fork`` is unavailable, else ``min(items, workers)`` (at least 1).
+        1 when ``fork`` is unavailable or this process is itself a worker (of a pool or a
+        Dask cluster), else ``min(items, workers)`` (at least 1).
     """
     import multiprocessing as mp
 
     if "fork" not in mp.get_all_start_methods():
+        return 1
+    if mp.parent_process() is not None:
+        # A worker already (a campaign's pool, a Dask worker, which is daemonic and may not
+        # have children): its siblings use the other CPUs, so its own work runs in it.
         return 1
     if workers is None:
         try:

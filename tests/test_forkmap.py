@@ -67,3 +67,23 @@ def test_fork_workers_counts() -> None:
         assert fork_workers(4, 3) == 3
         assert fork_workers(3, 8) == 3
         assert fork_workers(100) == len(os.sched_getaffinity(0))
+
+
+@needs_fork
+def test_a_worker_runs_its_own_work_in_itself() -> None:
+    """Inside a worker process (a campaign's pool, a daemonic Dask worker, which may not have
+    children) fork_map runs the calls in that process."""
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    with cf.ProcessPoolExecutor(1, mp_context=mp.get_context("fork")) as pool:
+        assert pool.submit(fork_workers, 4, 4).result() == 1
+        pids = pool.submit(fork_map, os.getpid, [(), ()]).result()
+        worker = pool.submit(os.getpid).result()
+    assert pids == [worker, worker]
+    ctx = mp.get_context("fork")
+    queue = ctx.Queue()
+    daemon = ctx.Process(target=lambda: queue.put(fork_map(lambda i: i + 1, [(1,), (2,)])), daemon=True)
+    daemon.start()
+    assert queue.get(timeout=30) == [2, 3]
+    daemon.join(timeout=30)
