@@ -22,7 +22,11 @@ the surface with a wound-up integral. This module answers, for one gain set and 
 ``k_max_sampled``
     The same for the digital loop at the controller's period T with the sensor's filter and
     delay (:func:`lyapforce.sampled.sampled_verdict`, the exact ZOH discretisation), by
-    scan and bisection on ``k`` of the largest spectral radius over a grid of ``β``.
+    a geometric scan of ratio 2^(1/16) and bisection on ``k`` of the largest spectral radius
+    over a grid of ``β``. The loop is unstable in bands (the contact resonance aliases past
+    the Nyquist frequency, stable stretches between), so this is the *first* loss on the
+    scan; the narrow band just below ``β(π/T)²`` is checked explicitly, and a band narrower
+    than the ratio elsewhere can be missed.
 ``approach_speed_max``
     The largest speed of the position set point towards the surface for which, after the
     impact, the arm never loses contact and the normal force never exceeds
@@ -53,10 +57,16 @@ from typing import Any
 
 import numpy as np
 
-from ._scan import first_loss
+from ._scan import SCAN_RATIO, first_loss, scan_method
 from .closedloop import inertia_range, routh_stiffness_limit, stiffness_range
 from .errors import SpecError
-from .sampled import discretize, plant_matrices, sampled_verdict, sensor_chain
+from .sampled import (
+    discretize,
+    nyquist_band_stiffness,
+    plant_matrices,
+    sampled_verdict,
+    sensor_chain,
+)
 from .spec import ControllerSpec, Gains, PlantBounds, Problem, SensorSpec, to_dict
 from .tolerances import SAMPLED_BISECTION_RTOL
 
@@ -171,6 +181,9 @@ class SampledStiffnessLimit:
         Largest spectral radius at the unstable end of the bracket.
     betas : tuple of float
         The inertias checked, kg.
+    method : str
+        How it was found (:func:`lyapforce._scan.scan_method`): the first loss on a geometric
+        scan, so a band of instability narrower than the scan's ratio can be missed.
     """
 
     k_max: float | None
@@ -180,6 +193,7 @@ class SampledStiffnessLimit:
     worst_beta: float | None
     spectral_radius_above: float | None
     betas: tuple[float, ...]
+    method: str = ""
 
 
 def k_max_sampled(
@@ -191,13 +205,19 @@ def k_max_sampled(
     n_beta: int = 5,
     k_range: tuple[float, float] = STIFFNESS_RANGE,
     rtol: float = SAMPLED_BISECTION_RTOL,
+    ratio: float = SCAN_RATIO,
 ) -> SampledStiffnessLimit:
     """Largest k for which the digital loop at T (filter, delay, ZOH) is stable over β.
 
-    k is scanned upward from ``k_range[0]`` by factors of 2 until
-    :func:`lyapforce.sampled.sampled_verdict` at ``k`` (the sensor in the loop, ``n_beta``
-    geometric β in ``[λ_m, λ_M]``) is unstable, then the bracket is bisected to relative width
-    ``rtol``. (Stability need not be monotone in k; this is the first loss.)
+    k is scanned upward from ``k_range[0]`` geometrically by ``ratio`` (default 2^(1/16)),
+    and at the middle of each β's band of instability next to Nyquist
+    (:func:`lyapforce.sampled.nyquist_band_stiffness`: from the Jury root of
+    ``k_D tan(ωT/2) = βω`` to ``β(π/T)²``, narrower than the ratio when ``k_D T/β`` is
+    small), until :func:`lyapforce.sampled.sampled_verdict` at ``k`` (the sensor in the loop,
+    ``n_beta`` geometric β in ``[λ_m, λ_M]``) is unstable; then the bracket is bisected to
+    relative width ``rtol`` (:func:`lyapforce._scan.first_loss`). Stability is not monotone in
+    k (above the first band the aliased loop can be stable again): this is the first loss on
+    the scan, and a band of instability narrower than the ratio elsewhere can be missed.
 
     Parameters
     ----------
@@ -215,6 +235,8 @@ def k_max_sampled(
         Scan range, N/m.
     rtol : float
         Relative width of the final bracket.
+    ratio : float
+        Ratio of the geometric scan (> 1).
 
     Returns
     -------
@@ -223,23 +245,27 @@ def k_max_sampled(
     lam_min, lam_max, _ = inertia_range(bounds)
     betas = np.unique(np.geomspace(lam_min, lam_max, max(int(n_beta), 2)))
     bt = tuple(float(b) for b in betas)
+    how = scan_method(ratio)
     if T <= 0:
         return SampledStiffnessLimit(None, EnvelopeStatus.NOT_APPLICABLE, 0.0, (0.0, 0.0), None,
-                                     None, bt)
+                                     None, bt, how)
     lo_k, hi_k = float(k_range[0]), float(k_range[1])
 
     def stable(k: float) -> tuple[bool, tuple[float, float]]:
         v = sampled_verdict(gains, bounds, k, T, sensor=sensor, n_grid=n_beta)
         return v.stable, (v.spectral_radius, v.worst_B[0][0])
 
-    good, _, bad, bad_info = first_loss(stable, lo_k, hi_k, rtol)
+    bands = (nyquist_band_stiffness(gains.kd, b, T) for b in bt)
+    extra = [math.sqrt(lo * hi) for lo, hi in (b for b in bands if b is not None)]
+    good, _, bad, bad_info = first_loss(stable, lo_k, hi_k, rtol, ratio=ratio, extra=extra)
     if bad is None:
         return SampledStiffnessLimit(None, EnvelopeStatus.STABLE_OVER_RANGE, T, (good, good), None,
-                                     None, bt)
+                                     None, bt, how)
     bad_r, bad_b = bad_info
     if good is None:
-        return SampledStiffnessLimit(0.0, EnvelopeStatus.UNSTABLE, T, (0.0, lo_k), bad_b, bad_r, bt)
-    return SampledStiffnessLimit(good, EnvelopeStatus.BOUNDED, T, (good, bad), bad_b, bad_r, bt)
+        return SampledStiffnessLimit(0.0, EnvelopeStatus.UNSTABLE, T, (0.0, lo_k), bad_b, bad_r, bt,
+                                     how)
+    return SampledStiffnessLimit(good, EnvelopeStatus.BOUNDED, T, (good, bad), bad_b, bad_r, bt, how)
 
 
 # --------------------------------------------------------------------------- the approach

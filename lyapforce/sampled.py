@@ -55,7 +55,7 @@ from typing import Any, Literal
 import numpy as np
 import scipy.linalg
 
-from ._scan import first_loss
+from ._scan import SCAN_RATIO, first_loss, scan_method
 from .closedloop import (
     StiffnessLike,
     inertia_matrix,
@@ -295,6 +295,73 @@ def sensor_chain(sensor: Any, T: float) -> tuple[np.ndarray, np.ndarray, np.ndar
     C = Cf @ A[d:, :]
     D = Cf @ B[d:]
     return A, B, C, D
+
+
+def nyquist_band_period(kd: float, beta: float, stiffness: float) -> tuple[float, float] | None:
+    r"""The periods T at which the contact mode sits in its band of instability below Nyquist.
+
+    For the normal channel under sampled PD with an ideal sensor (``k_I → 0``), with
+    ``ω² = k/β`` and ``θ = ωT``, Jury's ``P(−1) > 0`` is ``k_D \tan(θ/2) < βω`` (whatever
+    ``k_P`` and ``k_F``): the loop is unstable for ``θ`` in ``(θ₁, π)``,
+    ``θ₁ = 2 \arctan(βω/k_D)``, where the contact resonance nears the Nyquist frequency
+    ``π/T``. This band is narrow, relative width about ``2k_D/(πβω)``, so a geometric scan can
+    step over it; :func:`max_sample_period` also checks its middle.
+
+    Parameters
+    ----------
+    kd : float
+        k_D, N s/m.
+    beta : float
+        Inertia along n, kg.
+    stiffness : float
+        k, N/m.
+
+    Returns
+    -------
+    (float, float) or None
+        ``(θ₁/ω, π/ω)``, s; None when ``k_D <= 0`` or ``k <= 0``.
+    """
+    if not (kd > 0.0 and beta > 0.0 and stiffness > 0.0):
+        return None
+    w = math.sqrt(stiffness / beta)
+    return 2.0 * math.atan(beta * w / kd) / w, math.pi / w
+
+
+def nyquist_band_stiffness(kd: float, beta: float, T: float) -> tuple[float, float] | None:
+    r"""The stiffnesses at which the contact mode sits in its band of instability below Nyquist.
+
+    The band of :func:`nyquist_band_period` at a fixed T, in k: from the root ``θ₁`` of
+    ``k_D T \tan(θ/2) = βθ`` in ``(0, π)`` to the resonance at Nyquist, ``k = β(π/T)²``.
+    :func:`lyapforce.envelope.k_max_sampled` checks its middle.
+
+    Parameters
+    ----------
+    kd : float
+        k_D, N s/m.
+    beta : float
+        Inertia along n, kg.
+    T : float
+        Sample period, s.
+
+    Returns
+    -------
+    (float, float) or None
+        ``(β(θ₁/T)², β(π/T)²)``, N/m; None when there is no such root (``k_D T >= 2β``: the
+        free mass is already unstable under sampled damping) or ``k_D <= 0``.
+    """
+    if not (kd > 0.0 and beta > 0.0 and T > 0.0) or kd * T >= 2.0 * beta:
+        return None
+    c = kd * T / beta
+    lo, hi = 0.0, math.pi  # c tan(θ/2) - θ: < 0 just above 0 (c < 2), → +∞ at π
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if c * math.tan(0.5 * mid) - mid < 0.0:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-15 * math.pi:
+            break
+    return beta * (hi / T) ** 2, beta * (math.pi / T) ** 2
 
 
 def _controller(
@@ -601,6 +668,9 @@ class SamplePeriodLimit:
         One-sample delay modelled.
     bracket : (float, float)
         Final bisection bracket, s.
+    method : str
+        How it was found (:func:`lyapforce._scan.scan_method`): the first loss on a geometric
+        scan, so a band of instability narrower than the scan's ratio can be missed.
     """
 
     max_period: float
@@ -608,6 +678,7 @@ class SamplePeriodLimit:
     outside: SampledVerdict | None
     delay: bool
     bracket: tuple[float, float]
+    method: str = ""
 
 
 def max_sample_period(
@@ -623,12 +694,17 @@ def max_sample_period(
     t_max: float = 1.0,
     rtol: float = SAMPLED_BISECTION_RTOL,
     sensor: Any = None,
+    ratio: float = SCAN_RATIO,
 ) -> SamplePeriodLimit:
     """The largest T for which :func:`sampled_verdict` is stable, by scan and bisection.
 
-    T is scanned upward from ``t_min`` by factors of 2 until the loop is unstable, then
-    the bracket is bisected to relative width ``rtol``. (Stability need not be monotone
-    in T; this finds the first loss of stability on the scan.)
+    T is scanned upward from ``t_min`` geometrically by ``ratio`` (default 2^(1/16)), and at
+    the middle of each sample's band of instability next to Nyquist
+    (:func:`nyquist_band_period`, narrower than the ratio when k_D is small), until the loop
+    is unstable; then the bracket is bisected to relative width ``rtol``
+    (:func:`lyapforce._scan.first_loss`). Stability need not be monotone in T: this is the
+    first loss on the scan, and a band of instability narrower than the ratio elsewhere can
+    be missed.
 
     Parameters
     ----------
@@ -652,6 +728,8 @@ def max_sample_period(
         Relative width of the final bracket.
     sensor : SensorSpec, optional
         Force sensor filter and delay in the loop.
+    ratio : float
+        Ratio of the geometric scan (> 1).
 
     Returns
     -------
@@ -672,13 +750,19 @@ def max_sample_period(
         v = verdict(t)
         return v.stable, v
 
-    # The one doubling-then-bisection search (shared with envelope.k_max_sampled).
-    good, good_v, bad, bad_v = first_loss(stable, lo_t, hi_t, rtol)
+    extra = []
+    for B, k in pts:  # ω² = k nᵀB⁻¹n: the inertia along n is 1/(nᵀB⁻¹n)
+        band = nyquist_band_period(gains.kd, 1.0 / float(n @ np.linalg.solve(B, n)), k)
+        if band is not None:
+            extra.append(math.sqrt(band[0] * band[1]))
+    # The one geometric-scan-then-bisection search (shared with envelope.k_max_sampled).
+    good, good_v, bad, bad_v = first_loss(stable, lo_t, hi_t, rtol, ratio=ratio, extra=extra)
+    how = scan_method(ratio)
     if good is None:
-        return SamplePeriodLimit(0.0, None, bad_v, bool(delay), (0.0, lo_t))
+        return SamplePeriodLimit(0.0, None, bad_v, bool(delay), (0.0, lo_t), how)
     if bad is None:
-        return SamplePeriodLimit(good, good_v, None, bool(delay), (good, good))
-    return SamplePeriodLimit(good, good_v, bad_v, bool(delay), (good, bad))
+        return SamplePeriodLimit(good, good_v, None, bool(delay), (good, good), how)
+    return SamplePeriodLimit(good, good_v, bad_v, bool(delay), (good, bad), how)
 
 
 @dataclass(frozen=True)
@@ -943,4 +1027,5 @@ def tune_sampled(
 sensor_closed_loop = discrete_closed_loop
 sensor_verdict = sampled_verdict
 
-__all__ += ["sensor_chain", "sensor_closed_loop", "sensor_verdict"]
+__all__ += ["sensor_chain", "sensor_closed_loop", "sensor_verdict", "nyquist_band_period",
+            "nyquist_band_stiffness"]

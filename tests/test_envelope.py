@@ -172,6 +172,78 @@ def test_k_max_sampled_matches_the_jury_closed_form():
     assert k_max_continuous(g, pb) is None
 
 
+def _jury_k(kd: float, beta: float, T: float) -> float:
+    """The first root in k of Jury's ``P(-1) = 0``, ``k_D tan(ωT/2) = βω``, ``k = βω²``."""
+    omega = scipy.optimize.brentq(lambda w: beta * w - kd * math.tan(w * T / 2), 1.0,
+                                  (math.pi - 1e-9) / T, xtol=1e-12)
+    return beta * omega**2
+
+
+def _independent_radius(g, beta: float, k: float, T: float) -> float:
+    """Spectral radius of the normal channel's ZOH loop, built here from ``scipy.linalg.expm``.
+
+    Plant on ``(e, v)``: ``ė = -v``, ``β v̇ = w + k e``; law ``w = -k_D v + (k_P + k_F k) e +
+    k_I k σ``, ``σ⁺ = σ + T e`` (ideal sensor, no delay).
+    """
+    import scipy.linalg
+
+    A = np.array([[0.0, -1.0], [k / beta, 0.0]])
+    Bc = np.array([[0.0], [1.0 / beta]])
+    M = scipy.linalg.expm(np.block([[A, Bc], [np.zeros((1, 3))]]) * T)
+    Phi, Gam = M[:2, :2], M[:2, 2]
+    w = np.array([g.kp + g.kf * k, -g.kd, g.ki * k])  # on (e, v, σ)
+    Acl = np.zeros((3, 3))
+    Acl[:2, :2] = Phi
+    Acl[:2, :] += np.outer(Gam, w)
+    Acl[2] = [T, 0.0, 1.0]
+    return _radius(Acl)
+
+
+@pytest.fixture(scope="module")
+def point_mass_envelope():
+    from lyapforce.spec import load_problem
+
+    return envelope(load_problem("examples/point_mass.toml"), confirm=False, figure=False)
+
+
+def test_point_mass_example_k_max_sampled_is_the_first_jury_loss(point_mass_envelope):
+    # The old doubling scan jumped from 1.68e7 (stable) to 3.36e7 (stable again: the resonance
+    # aliased past Nyquist) and bisected onto the second crossing, 2.34e7: the loop was already
+    # unstable at 1.83e7. The first loss is Jury's closed form at β = λ_m (k_I → 0; k_I = 16
+    # moves it by 4e-5).
+    env = point_mass_envelope
+    ks = env.k_max_sampled
+    T, g, beta = env.sample_period, env.gains, env.lambda_min
+    assert ks.status is EnvelopeStatus.BOUNDED and ks.worst_beta == pytest.approx(beta)
+    assert ks.k_max == pytest.approx(_jury_k(g.kd, beta, T), rel=LIMIT_RTOL)
+    assert env.to_dict()["k_max_sampled"] == ks.k_max
+    assert "geometric scan of ratio" in ks.method
+    # independent evaluation either side, at every inertia of the bounds for "below"
+    for b in np.geomspace(env.lambda_min, env.lambda_max, 7):
+        assert _independent_radius(g, b, ks.k_max * (1 - SIDE), T) < 1.0
+    assert _independent_radius(g, beta, ks.k_max * (1 + SIDE), T) > 1.0
+    # and the stretch the old answer sat in: stable again above the first band, still below 2.34e7
+    assert _independent_radius(g, beta, 2.1e7, T) < 1.0 < _independent_radius(g, beta, 1.9e7, T)
+
+
+def test_k_max_sampled_finds_a_nyquist_band_narrower_than_the_scan_ratio():
+    # The default problem's gains on β = 20 kg: k_D T/β = 0.025, the band of instability below
+    # β(π/T)² is 1 % wide, under the scan's 4.4 % step, and the loop is stable again above it.
+    # The scan checks the band explicitly (nyquist_band_stiffness), so k_max is its lower edge.
+    from lyapforce._scan import SCAN_RATIO
+
+    beta, T = 20.0, 1e-3
+    g = Gains(5000.0, 500.0, 0.0, 4.83)
+    k_star, k_nyq = _jury_k(g.kd, beta, T), beta * (math.pi / T) ** 2
+    assert k_nyq / k_star < SCAN_RATIO
+    lim = k_max_sampled(g, PlantBounds(lambda_max=beta, phi=0.0, lambda_min=beta), T)
+    assert lim.k_max == pytest.approx(k_star, rel=LIMIT_RTOL)
+    assert _independent_radius(g, beta, lim.k_max * (1 - SIDE), T) < 1.0
+    assert _independent_radius(g, beta, lim.k_max * (1 + SIDE), T) > 1.0
+    # stable again past the band: a scan stepping over it would report a later loss
+    assert _independent_radius(g, beta, k_nyq * 1.02, T) < 1.0
+
+
 @pytest.mark.parametrize(
     "gains", [Gains(2000, 50, 0, 20), Gains(800, 120, 1.5, 80)], ids=["kf0", "kf1.5"]
 )

@@ -286,3 +286,39 @@ def test_ideal_sensor_is_exactly_the_plain_loop():
         assert np.array_equal(plain, ideal)
     v = S.sampled_verdict(GAINS, BOUNDS, K, 1e-3, sensor=SensorSpec(cutoff_hz=30.0, delay_samples=1))
     assert v.sensor is not None and v.samples == S.sampled_verdict(GAINS, BOUNDS, K, 1e-3).samples
+
+
+def _normal_radius(g: Gains, beta: float, k: float, T: float) -> float:
+    """Spectral radius of the normal channel's ZOH loop, built here by ``expm`` (ideal sensor).
+
+    Plant on ``(e, v)``: ``ė = -v``, ``β v̇ = w + k e``; law ``w = -k_D v + (k_P + k_F k) e +
+    k_I k σ``, ``σ⁺ = σ + T e``.
+    """
+    A = np.array([[0.0, -1.0], [k / beta, 0.0]])
+    Bc = np.array([[0.0], [1.0 / beta]])
+    M = scipy.linalg.expm(np.block([[A, Bc], [np.zeros((1, 3))]]) * T)
+    Acl = np.zeros((3, 3))
+    Acl[:2, :2] = M[:2, :2]
+    Acl[:2, :] += np.outer(M[:2, 2], [g.kp + g.kf * k, -g.kd, g.ki * k])
+    Acl[2] = [T, 0.0, 1.0]
+    return float(np.max(np.abs(np.linalg.eigvals(Acl))))
+
+
+def test_max_sample_period_is_the_first_loss_in_a_band_narrower_than_the_scan_ratio():
+    # β = 20 kg on k = 1e8 N/m: the contact mode reaches Nyquist at T = π/ω = 1.405 ms, and
+    # the band of instability below it (Jury: k_D tan(ωT/2) > βω) is 0.7 % wide, under the
+    # scan's 4.4 % step; above it the loop is stable again up to 1.6 ms. The limit is the
+    # band's lower edge, T₁ = 2 arctan(βω/k_D)/ω (k_I → 0; k_I = 4.83 moves it by < 1e-4).
+    from lyapforce._scan import SCAN_RATIO
+
+    g, beta, k = Gains(5000.0, 500.0, 0.0, 4.83), 20.0, 1e8
+    w = np.sqrt(k / beta)
+    t1, t_nyq = 2.0 * np.arctan(beta * w / g.kd) / w, np.pi / w
+    assert t_nyq / t1 < SCAN_RATIO
+    lim = S.max_sample_period(g, PlantBounds(lambda_max=beta, phi=0.0, lambda_min=beta), k)
+    assert lim.max_period == pytest.approx(t1, rel=1e-3)
+    assert "geometric scan of ratio" in lim.method
+    side = 1e-3
+    assert _normal_radius(g, beta, k, lim.max_period * (1 - side)) < 1.0
+    assert _normal_radius(g, beta, k, lim.max_period * (1 + side)) > 1.0
+    assert _normal_radius(g, beta, k, t_nyq * 1.05) < 1.0  # stable again past the band
