@@ -66,9 +66,10 @@ from .sampled import (
     plant_matrices,
     sampled_verdict,
     sensor_chain,
+    spectral_radius,
 )
 from .spec import ControllerSpec, Gains, PlantBounds, Problem, SensorSpec, to_dict
-from .tolerances import SAMPLED_BISECTION_RTOL
+from .tolerances import SAMPLED_BISECTION_RTOL, SAMPLED_SPECTRAL_RTOL
 
 __all__ = [
     "EnvelopeStatus",
@@ -518,6 +519,13 @@ class ApproachLimit:
         Whether each of them passed.
     sample_period : float
         T of the analysis, s.
+    unstable_loop : str or None
+        ``"free space"`` when the digital loop is unstable before contact (the free mass under
+        sampled PD), ``"contact"`` when it is unstable in contact at every (β, k) of the grid;
+        then ``failure`` says so and no speed can pass. None otherwise.
+    start_offset : float
+        Distance of the start from the surface, m: the speed is that of the set point moving
+        from there into the surface (the arm starts at rest, so it hits at ``impact_speed``).
     """
 
     speed_max: float | None
@@ -535,6 +543,19 @@ class ApproachLimit:
     speeds: tuple[float, ...]
     scan_ok: tuple[bool, ...]
     sample_period: float
+    unstable_loop: str | None = None
+    start_offset: float = 0.0
+
+
+def _free_space_radius(gains: Gains, beta: float, T: float) -> float:
+    """Spectral radius of the normal channel before contact: the free mass β under sampled PD.
+
+    In free space the measured force is 0, so the integral is an open-loop input whatever the
+    variant, and the loop on ``(y, v)`` is the ZOH plant :func:`_normal_plant` at ``k = 0``
+    with ``w = -k_P y - k_D v`` (the tangential channels are the same loop).
+    """
+    P, G = _normal_plant(beta, 0.0, T)
+    return float(np.max(np.abs(np.linalg.eigvals(P + np.outer(G, [-gains.kp, -gains.kd])))))
 
 
 def _grid(lo: float, hi: float, n: int) -> np.ndarray:
@@ -615,13 +636,36 @@ def approach_speed_max(
         return res, res.ok.reshape(vs.size, ng).all(axis=1)
 
     scan = np.geomspace(speeds[0], speeds[1], n_scan)
+    stable_below = 1.0 - SAMPLED_SPECTRAL_RTOL
+    free = [_free_space_radius(gains, float(b), T) for b in betas]
+    if max(free) >= stable_below:  # no speed can pass: say why, not what the runs show
+        i = int(np.argmax(free))
+        common = dict(integral=cs.integral, max_force=max_force, betas=tuple(map(float, betas)),
+                      stiffnesses=tuple(map(float, ks)), speeds=tuple(map(float, scan)),
+                      scan_ok=(False,) * scan.size, sample_period=float(T),
+                      start_offset=float(start_offset))
+        why = (f"the digital loop is unstable in free space, before contact (spectral radius "
+               f"{free[i]:.4g} at β = {betas[i]:.4g} kg): lower k_D or the sample period")
+        return ApproachLimit(None, EnvelopeStatus.FAILS_SLOWEST, (0.0, float(scan[0])),
+                             float(betas[i]), None, why, None, None, **common,
+                             unstable_loop="free space")
+    radius = np.array([spectral_radius(gains, float(b), float(k), T, sensor=sensor)
+                       for b, k in zip(BB, KK, strict=True)])
     res, ok = run(scan)
     scan_ok = tuple(bool(o) for o in ok)
     common = dict(integral=cs.integral, max_force=max_force, betas=tuple(map(float, betas)),
                   stiffnesses=tuple(map(float, ks)), speeds=tuple(map(float, scan)),
-                  scan_ok=scan_ok, sample_period=float(T))
+                  scan_ok=scan_ok, sample_period=float(T), start_offset=float(start_offset))
+    if np.all(radius >= stable_below):
+        i = int(np.argmin(radius))
+        why = (f"the digital loop is unstable in contact at every stiffness of the problem "
+               f"(spectral radius {radius[i]:.4g} or more, k from {ks[0]:.4g} to {ks[-1]:.4g} "
+               f"N/m): lower the gains or the sample period")
+        return ApproachLimit(None, EnvelopeStatus.FAILS_SLOWEST, (0.0, float(scan[0])),
+                             float(BB[i]), float(KK[i]), why, None, None, **common,
+                             unstable_loop="contact")
     if not ok[0]:
-        wb, wk, why = _first_failure(res, 0, ng, max_force)
+        wb, wk, why = _first_failure(res, 0, ng, max_force, radius)
         return ApproachLimit(None, EnvelopeStatus.FAILS_SLOWEST, (0.0, float(scan[0])), wb, wk,
                              why, None, None, **common)
     i_fail = int(np.argmin(ok)) if not ok.all() else None
@@ -642,7 +686,7 @@ def approach_speed_max(
         if f > 0:
             good, good_res, good_i = float(mid[f - 1]), r2, f - 1
         bad, bad_res, bad_i = float(mid[f]), r2, f
-    wb, wk, why = _first_failure(bad_res, bad_i, ng, max_force)
+    wb, wk, why = _first_failure(bad_res, bad_i, ng, max_force, radius)
     pk, vi = _worst_at(good_res, good_i, ng)
     return ApproachLimit(good, EnvelopeStatus.BOUNDED, (good, bad), wb, wk, why, pk, vi, **common)
 
@@ -656,19 +700,34 @@ def _worst_at(res: ApproachRuns, i: int, ng: int) -> tuple[float, float]:
     return float(np.max(res.peak_force[s])), float(np.nanmax(res.impact_speed[s]))
 
 
-def _first_failure(res: ApproachRuns, i: int, ng: int, max_force: float | None) -> tuple[float, float, str]:
+def _distinct(a: float, b: float, sig: int = 4) -> tuple[str, str]:
+    """``a`` and ``b`` with enough significant digits (from ``sig``, up to 15) to differ."""
+    for n in range(sig, 16):
+        sa, sb = f"{a:.{n}g}", f"{b:.{n}g}"
+        if sa != sb:
+            break
+    return sa, sb
+
+
+def _first_failure(res: ApproachRuns, i: int, ng: int, max_force: float | None,
+                   radius: np.ndarray) -> tuple[float, float, str]:
+    """The first failing run of speed block ``i`` and why (``radius``: contact loop per run)."""
     s = _block(res, i, ng)
     ok = res.ok[s]
     j = int(np.argmin(ok))
     b, k = float(res.beta[s][j]), float(res.stiffness[s][j])
-    if not res.impacted[s][j]:
+    if radius[j] >= 1.0 - SAMPLED_SPECTRAL_RTOL:
+        why = (f"the digital loop is unstable in contact at this stiffness (spectral radius "
+               f"{radius[j]:.4g})")
+    elif not res.impacted[s][j]:
         why = "never reaches the surface"
     elif not np.isfinite(res.peak_force[s][j]):
-        why = "diverges (the loop is unstable at this stiffness)"
+        why = "diverges after the impact"
     elif res.lost_contact[s][j]:
         why = "loses contact after the impact"
     else:
-        why = f"peak force {res.peak_force[s][j]:.4g} N above design.max_force = {max_force:g} N"
+        pk, mf = _distinct(float(res.peak_force[s][j]), float(max_force))  # type: ignore[arg-type]
+        why = f"peak force {pk} N above design.max_force = {mf} N"
     return b, k, why
 
 
@@ -957,14 +1016,46 @@ class Envelope:
                 filt += f" and a {s.delay_samples}-sample delay"
             stab += " " + filt
         a = self.approach
-        if a.status is EnvelopeStatus.FAILS_SLOWEST:
+        if a.unstable_loop is not None:
+            app = f"no approach: {a.failure}"
+        elif a.status is EnvelopeStatus.FAILS_SLOWEST:
             app = (f"no bounce-free approach down to {SPEED_RANGE[0]:g} m/s "
                    f"({a.integral} integral: {a.failure})")
         elif a.status is EnvelopeStatus.ABOVE_RANGE:
-            app = f"bounce-free approach at every speed up to {a.speed_max:.3g} m/s scanned"
+            app = (f"bounce-free approach at every set-point speed up to {a.speed_max:.3g} m/s "
+                   f"scanned{self._impact_text()}")
         else:
-            app = f"bounce-free approach up to {a.speed_max:.3g} m/s"
+            app = f"bounce-free approach up to {a.speed_max:.3g} m/s{self._impact_text()}"
         return f"{stab}; {app}"
+
+    def _impact_text(self) -> str:
+        a = self.approach
+        vi = "" if a.impact_speed is None else f", impact at {a.impact_speed:.3g} m/s"
+        return f" (set point from {a.start_offset * 1e3:.3g} mm off the surface{vi})"
+
+    def approach_scope(self) -> str:
+        """What ``approach_speed_max`` is: the set-point speed from the start offset."""
+        a = self.approach
+        vi = ("" if a.impact_speed is None else
+              f"; at that speed the arm hits the surface at up to {a.impact_speed:.4g} m/s")
+        return (f"speed of the position set point moving into the surface from rest "
+                f"{a.start_offset * 1e3:.4g} mm off it (simulation.start_offset), not the impact "
+                f"speed{vi}; worst case over k in [k_min, k_max] and β in [λ_m, λ_M], "
+                f"{a.integral} integral")
+
+    def k_max_sampled_scope(self) -> str:
+        """What loop ``k_max_sampled`` covers: ZOH at T, the force filter and delay given."""
+        if self.sample_period <= 0:
+            return "continuous-time controller: no digital loop"
+        s = self.sensor
+        filt = ("no force filter" if s.cutoff_hz is None else
+                f"a {s.cutoff_hz:g} Hz force filter of order {s.filter_order}"
+                + (f" (damping {s.damping:g})" if s.filter_order == 2 else ""))
+        dly = (f"a {s.delay_samples}-sample transport delay on the force signal"
+               if s.delay_samples else "no transport delay on the force signal")
+        return (f"the digital loop with zero-order hold at T = {self.sample_period * 1e3:g} ms, "
+                f"{filt} and {dly}; no computation/command delay (the command acts at the "
+                f"sample it is computed from); isotropic β in [λ_m, λ_M]")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form: the three numbers first, then the details."""
@@ -983,8 +1074,10 @@ class Envelope:
             "sensor": to_dict(self.sensor),
             "controller": to_dict(self.controller),
             "k_max_sampled_detail": {**to_dict(self.k_max_sampled),
-                                     "status": self.k_max_sampled.status.value},
+                                     "status": self.k_max_sampled.status.value,
+                                     "scope": self.k_max_sampled_scope()},
             "approach": {**to_dict(self.approach), "status": self.approach.status.value,
+                         "scope": self.approach_scope(),
                          "method": "exact response of the linearised normal loop (point mass "
                          "β along n, digital law at T, exact ZOH, sensor filter and delay) from "
                          "rest in free space through the impact, with the integral "

@@ -528,6 +528,19 @@ def plot_region_grid(region: Any, comparison: Any = None, path: str | Path | Non
     return _finish(fig, path)
 
 
+def _limit_line(draw: Any, value: float, shown: tuple[float, float], label: str,
+                color: str) -> None:
+    """``draw(value)`` (``axvline``/``axhline``) when inside ``shown``, else a legend-only entry."""
+    lo, hi = float(min(shown)), float(max(shown))
+    if lo <= value <= hi:
+        draw(value, color=color, lw=1.2, label=label)
+        return
+    side = "above" if value > hi else "below"
+    ax = draw.__self__
+    ax.plot([], [], color=color, lw=1.2, ls="none", marker="none",
+            label=f"{label} ({side} the plotted range)")
+
+
 def plot_envelope(env: Any, path: str | Path | None = None) -> Figure:
     """Peak contact force and overshoot after the impact vs approach speed and stiffness.
 
@@ -535,7 +548,8 @@ def plot_envelope(env: Any, path: str | Path | None = None) -> Figure:
     axis, foam 1e3 to steel 1e7 N/m; set-point approach speed on a log axis): the peak normal
     force (N) and the overshoot ratio ``peak / f_d``. Cells where the digital loop is unstable
     are blank, cells that lose contact are hatched; lines mark ``[k_min, k_max]``,
-    ``k_max_sampled`` and ``approach_speed_max``.
+    ``k_max_sampled`` and ``approach_speed_max`` (a limit outside the axes is drawn as no line:
+    its legend entry says "above the plotted range" or "below").
 
     Parameters
     ----------
@@ -574,12 +588,15 @@ def plot_envelope(env: Any, path: str | Path | None = None) -> Figure:
         ax.axvspan(lo, hi, color="w", alpha=0.15, lw=0)
         ax.axvline(lo, color="w", lw=0.8, ls=":")
         ax.axvline(hi, color="w", lw=0.8, ls=":")
+        # A limit outside the plotted range gets a legend entry saying so, not a line off the axes.
         ks = env.k_max_sampled.k_max
         if ks:
-            ax.axvline(ks, color="C3", lw=1.2, label=f"largest stiffness, digital loop: {ks:.3g} N/m")
+            lab = f"largest stiffness, digital loop: {ks:.3g} N/m"
+            _limit_line(ax.axvline, ks, (im.stiffness[0], im.stiffness[-1]), lab, "C3")
         v = env.approach.speed_max
         if v is not None:
-            ax.axhline(v, color="C1", lw=1.2, label=f"largest approach speed without bounce: {v:.3g} m/s")
+            lab = f"largest approach speed without bounce: {v:.3g} m/s"
+            _limit_line(ax.axhline, v, (im.speed[0], im.speed[-1]), lab, "C1")
         if ks or v is not None:
             ax.legend(loc="lower left", fontsize="x-small")
     axes[0].set_ylabel("set-point approach speed, m/s")

@@ -20,6 +20,7 @@ used):
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import replace
 from types import SimpleNamespace
 
@@ -681,3 +682,123 @@ def test_cli_envelope_reports_the_design_requirement(tmp_path):
     assert r.exit_code == 0, r.output
     assert "design requirement" in r.output
     assert "NOT met (peak <= 25 N, up to 0.5 m/s)" in r.output
+
+
+# --------------------------------------------------------------------------- failure reasons, text
+def _write(tmp_path, text: str):
+    f = tmp_path / "p.toml"
+    f.write_text(text)
+    return str(f)
+
+
+_POINT_T10 = (
+    '[bounds]\nlambda_min = 2.0\nlambda_max = 5.0\nphi = 0.0\n'
+    '[environment]\nnormal = [0, 0, 1]\npoint = [0, 0, 0]\nstiffness = 1e4\n'
+    '[task]\nposition = [0, 0, 0.01]\nforce = 10.0\n'
+    '[simulation]\nsample_period = 0.01\nstart_offset = 0.02\nduration = 1.0\n'
+)
+
+
+def test_free_space_instability_is_named_not_a_loss_of_contact(tmp_path):
+    # k_D T/β = 5 > 2 at β = 2 kg: the free mass under sampled damping diverges before contact.
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    g = Gains(100.0, 1000.0, 0.0, 1.0)
+    pb = PlantBounds(lambda_max=5.0, phi=0.0, lambda_min=2.0)
+    lim = approach_speed_max(g, pb, (1e4, 1e4), T=0.01, f_dn=10.0, setpoint_depth=0.01,
+                             start_offset=0.02, settle=1.0)
+    assert lim.unstable_loop == "free space" and lim.speed_max is None
+    assert "unstable in free space, before contact" in lim.failure
+    # the just-stable side: k_D T/β just below 2 at β = λ_m has no such verdict
+    ok = approach_speed_max(replace(g, kd=2 * 2.0 / 0.01 * (1 - SIDE)), pb, (1e4, 1e4), T=0.01,
+                            f_dn=10.0, setpoint_depth=0.01, start_offset=0.02, settle=1.0)
+    assert ok.unstable_loop is None
+    r = CliRunner().invoke(app, ["envelope", _write(tmp_path, _POINT_T10), "--kp", "100", "--kd",
+                                 "1000", "--kf", "0", "--ki", "1", "--no-confirm", "-q"])
+    assert r.exit_code == 0, r.output
+    assert "unstable in free space" in r.output
+    assert "loses contact" not in r.output and "above it" not in r.output
+
+
+def test_contact_instability_at_every_stiffness_is_named():
+    # A slow filter and a long delay on the force signal: stable in free space, unstable in
+    # contact at every (β, k) of the grid (independently: the sampled verdict there).
+    from lyapforce.sampled import sampled_verdict
+
+    g, s = Gains(1000.0, 100.0, 4.0, 5.0), SensorSpec(cutoff_hz=5.0, delay_samples=10)
+    pb = PlantBounds(lambda_max=6.0, phi=0.0, lambda_min=2.0)
+    for b in (2.0, 6.0):
+        for k in (1e4, 4e4):
+            assert not sampled_verdict(g, PlantBounds(lambda_max=b, phi=0.0, lambda_min=b), k,
+                                       1e-3, sensor=s).stable
+    lim = approach_speed_max(g, pb, (1e4, 4e4), T=1e-3, f_dn=5.0, setpoint_depth=0.01,
+                             start_offset=0.02, settle=0.5, sensor=s)
+    assert lim.unstable_loop == "contact"
+    assert "unstable in contact at every stiffness" in lim.failure
+
+
+def test_peak_and_max_force_print_with_digits_that_differ():
+    # max_force a hair below the peak at the failing speed: "150 N above 150 N" said nothing.
+    import re
+
+    g = Gains(2000.0, 150.0, 0.5, 5.0)
+    pb = PlantBounds(lambda_max=BETA, phi=0.0, lambda_min=BETA)
+    kw = dict(T=1e-3, f_dn=10.0, setpoint_depth=0.01, start_offset=0.02, settle=1.0)
+    peak = float(approach_runs(g, BETA, 1e4, 0.3, **kw).peak_force[0])
+    mf = peak * (1 - 1e-7)
+    lim = approach_speed_max(g, pb, (1e4, 1e4), **kw, max_force=mf, speeds=(0.01, 0.3),
+                             n_scan=2, rounds=0)
+    assert lim.status is EnvelopeStatus.BOUNDED and lim.bracket[1] == pytest.approx(0.3)
+    m = re.fullmatch(r"peak force (\S+) N above design\.max_force = (\S+) N", lim.failure)
+    assert m is not None, lim.failure
+    shown_peak, shown_max = m.groups()
+    assert shown_peak != shown_max and float(shown_peak) > float(shown_max)
+    assert float(shown_max) == pytest.approx(mf, rel=1e-6)
+
+
+def test_envelope_text_says_which_loop_and_which_speed(tmp_path):
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    text = (_POINT_T10.replace("sample_period = 0.01", "sample_period = 0.001")
+            + '[sensor]\ncutoff_hz = 100.0\nfilter_order = 2\ndelay_samples = 2\n')
+    r = CliRunner().invoke(app, ["envelope", _write(tmp_path, text), "--kp", "2000", "--kd",
+                                 "150", "--kf", "0.5", "--ki", "5", "--no-confirm", "-q"])
+    assert r.exit_code == 0, r.output
+    out = r.output
+    assert "zero-order hold at T = 1 ms" in out
+    assert "a 100 Hz force filter of order 2" in out
+    assert "a 2-sample transport delay on the force signal" in out
+    assert "no computation/command delay" in out
+    assert "geometric scan of ratio 1.044" in out
+    assert "set point moving into the surface from rest 20 mm off it" in out
+    summary = next(line for line in out.splitlines() if line.startswith("stable on surfaces"))
+    m = re.search(r"set point from 20 mm off the surface, impact at (\S+) m/s", summary)
+    assert m is not None, summary
+    # the impact speed shown is the arm's, below the set point's (it starts at rest)
+    v_max = float(re.search(r"bounce-free approach up to (\S+) m/s", summary).group(1))
+    assert 0 < float(m.group(1)) < v_max
+
+
+def test_figure_names_a_limit_above_the_plotted_range_instead_of_drawing_it():
+    from lyapforce.envelope import FIGURE_STIFFNESS
+    from lyapforce.plots import plot_envelope
+
+    p = replace(_point_problem(stiffness=(5e3, 2e4), duration=0.5),
+                gains=Gains(2000.0, 150.0, 0.0, 5.0))  # k_F = 0: k_max near β(π/T)²
+    env = envelope(p, confirm=False)
+    ks = env.k_max_sampled.k_max
+    assert ks > FIGURE_STIFFNESS[1]
+    fig = plot_envelope(env)
+    for ax in fig.axes[:2]:
+        texts = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert any("largest stiffness" in t and "above the plotted range" in t for t in texts)
+        xs = [float(np.asarray(ln.get_xdata())[0]) for ln in ax.lines if len(ln.get_xdata())]
+        assert all(x <= FIGURE_STIFFNESS[1] for x in xs)  # nothing drawn off the axis
+    # inside the range it is a line, as before
+    lim = replace(env.k_max_sampled, k_max=1e5)
+    fig = plot_envelope(replace(env, k_max_sampled=lim))
+    assert any(float(np.asarray(ln.get_xdata())[0]) == 1e5 for ln in fig.axes[0].lines)

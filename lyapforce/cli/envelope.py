@@ -57,7 +57,7 @@ def envelope_command(
     quiet: QuietFlag = False,
 ) -> None:
     """Stiffness and approach-speed limits of the gains with the problem's loop."""
-    from ..envelope import envelope
+    from ..envelope import EnvelopeStatus, envelope
 
     output_path(plot, "--plot", (".png", ".svg"))
     prob = controller_overrides(flags.load(problem), integral, integral_limit, contact_threshold, None)
@@ -74,14 +74,28 @@ def envelope_command(
         emit_json(out)
         return
     a = env.approach
+    ks = env.k_max_sampled
     rows = [
         ("gains", design_gains_text(choice)),
         ("largest k, continuous loop", _limit(env.k_max_continuous, "N/m", "unbounded (stable at every k > 0)")),
-        ("largest k, digital loop", _limit(env.k_max_sampled.k_max, "N/m", env.k_max_sampled.status.value)),
-        ("largest approach speed", _limit(a.speed_max, "m/s", a.status.value) + f" ({a.integral} integral)"),
+        ("largest k, digital loop", _limit(ks.k_max, "N/m", ks.status.value)),
+        ("  loop covered", env.k_max_sampled_scope()),
     ]
+    if ks.method:
+        rows.append(("  found by", ks.method))
+    if a.unstable_loop is not None:
+        rows.append(("largest approach speed", f"none: the loop is unstable in {a.unstable_loop}"))
+    else:
+        speed = _limit(a.speed_max, "m/s", a.status.value)
+        if a.impact_speed is not None:
+            speed += f" (impact at {num(a.impact_speed, 'm/s', 4)})"
+        rows.append(("largest approach speed", speed))
+    rows.append(("  meaning", env.approach_scope()))
     if a.failure:
-        rows.append(("above it", f"{a.failure} (β = {num(a.worst_beta, 'kg', 4)}, k = {num(a.worst_stiffness, 'N/m', 4)})"))
+        where = (f" (β = {num(a.worst_beta, 'kg', 4)}, k = {num(a.worst_stiffness, 'N/m', 4)})"
+                 if a.unstable_loop is None else "")
+        label = "above it" if a.status is EnvelopeStatus.BOUNDED else "why"
+        rows.append((label, f"{a.failure}{where}"))
     for c in env.checks:
         rows.append((f"nonlinear run at {num(c.speed, 'm/s', 4)}",
                      f"peak {num(c.peak_force, 'N', 4)}, {c.contact_losses} contact loss(es); "
