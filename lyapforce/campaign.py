@@ -490,6 +490,8 @@ def campaign_size(
     """
     sim = problem.simulation
     T = sim.sample_period if sample_period is None else float(sample_period)
+    if sample_period is not None:  # the sensor was checked at load against the file's period
+        problem.sensor.check_period(T, "sample_period")
     d = sim.duration if duration is None else float(duration)
     per_run = check_planned_simulation(d, T, continuous_step=DEFAULT_CONTINUOUS_STEP)
     return check_campaign(int(runs), per_run.steps)

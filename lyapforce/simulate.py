@@ -681,6 +681,9 @@ def simulate(
         )
     if T == 0 and sensor.active:
         raise SpecError("sensor", "noise and filter model a sampled sensor: give a sample period T > 0.")
+    if T > 0 and sensor.cutoff_hz is not None:  # the load-time check, at the period of this run
+        SensorSpec(cutoff_hz=sensor.cutoff_hz).check_period(
+            T, "simulation.sample_period" if sample_period is None else "sample_period")
     if T > 0:
         h = T / int(substeps)
     else:

@@ -674,7 +674,8 @@ class SensorSpec:
     cutoff_hz : float, optional
         Cut-off frequency f_c of the low-pass filter, Hz; None: no filter. Must lie below the
         Nyquist frequency ``1/(2T)`` (checked by :class:`Problem` against
-        ``simulation.sample_period``).
+        ``simulation.sample_period``, and by :meth:`check_period` again wherever a run
+        overrides the period).
     filter_order : int
         1 (``ω_c/(s + ω_c)``) or 2 (``ω_c²/(s² + 2ζω_c s + ω_c²)``).
     damping : float
@@ -706,15 +707,27 @@ class SensorSpec:
         _set(self, "delay_samples", int(d))
         _set(self, "noise_std", _nonnegative("sensor.noise_std", self.noise_std))
 
-    def check_period(self, T: float, field_name: str = "simulation.sample_period") -> None:
+    def check_period(
+        self,
+        T: float,
+        field_name: str = "simulation.sample_period",
+        cutoff_name: str = "sensor.cutoff_hz",
+    ) -> None:
         """Raise a SpecError when the filter's cut-off is not below the Nyquist frequency of T.
+
+        Run at load against ``simulation.sample_period`` and again wherever the period (or
+        the sensor) is overridden, with the names the values came from (a flag or a key).
 
         Parameters
         ----------
         T : float
             Sample period, s (0: continuous time, where a filter or delay is refused).
         field_name : str
-            Where T comes from, for the message.
+            Where T comes from (``simulation.sample_period``, ``--sample-period``), for the
+            message.
+        cutoff_name : str
+            Where the cut-off comes from (``sensor.cutoff_hz``, ``--cutoff-hz``): the field
+            of the error.
         """
         if T <= 0:
             if self.cutoff_hz is not None or self.delay_samples:
@@ -725,9 +738,9 @@ class SensorSpec:
             return
         if self.cutoff_hz is not None and self.cutoff_hz >= 0.5 / T:
             raise SpecError(
-                "sensor.cutoff_hz",
+                cutoff_name,
                 f"{self.cutoff_hz:g} Hz is not below the Nyquist frequency 1/(2T) = {0.5 / T:g} Hz "
-                f"of T = {T:g} s; lower the cut-off or the sample period.",
+                f"of {field_name} = {T:g} s; lower {cutoff_name} or {field_name}.",
             )
 
 

@@ -572,8 +572,9 @@ def test_cli_simulate_sensor_and_integral_flags():
                                  "in_contact", "--approach-speed-limit", "0.1", "--json", "-q"])
     assert r.exit_code == 0, r.output
     assert json.loads(r.stdout)["duration"] == pytest.approx(0.2)
+    # A value given on the command line is named by its flag, not by the [sensor] key.
     bad = CliRunner().invoke(app, ["simulate", "examples/point_mass.toml", "--delay-samples", "-1"])
-    assert bad.exit_code == 2 and "sensor.delay_samples" in bad.output
+    assert bad.exit_code == 2 and "error: --delay-samples: must be a whole number" in bad.output
 
 
 # --------------------------------------------------------------------------- design requirement
@@ -802,3 +803,62 @@ def test_figure_names_a_limit_above_the_plotted_range_instead_of_drawing_it():
     lim = replace(env.k_max_sampled, k_max=1e5)
     fig = plot_envelope(replace(env, k_max_sampled=lim))
     assert any(float(np.asarray(ln.get_xdata())[0]) == 1e5 for ln in fig.axes[0].lines)
+
+
+# --------------------------------------------------------------------------- sensor flags, period
+_C100 = _POINT_T10.replace("sample_period = 0.01", "sample_period = 0.001") + (
+    '[sensor]\ncutoff_hz = 100.0\n')
+_SIM = ["--kp", "2000", "--kd", "150", "--kf", "0.5", "--ki", "5", "--duration", "0.1", "-q"]
+
+
+@pytest.mark.parametrize(
+    ("args", "code", "named"),
+    [
+        # the file's 100 Hz cut-off against the overridden period: Nyquist 50 Hz, then 250 Hz
+        (["--sample-period", "0.01"], 2, ("error: sensor.cutoff_hz: 100 Hz", "--sample-period")),
+        (["--sample-period", "0.002"], 0, ()),
+        (["--cutoff-hz", "600"], 2, ("error: --cutoff-hz: 600 Hz", "simulation.sample_period")),
+        (["--cutoff-hz", "499"], 0, ()),
+        (["--cutoff-hz", "100", "--sample-period", "0.01"], 2, ("--cutoff-hz", "--sample-period")),
+        (["--filter-order", "3"], 2, ("error: --filter-order: must be 1 or 2",)),
+        (["--cutoff-hz", "-5"], 2, ("error: --cutoff-hz: must be > 0 Hz",)),
+        (["--sample-period", "0"], 2, ("give --sample-period > 0",)),
+    ],
+    ids=["file-cutoff-vs-flag-period", "below-nyquist", "flag-cutoff", "flag-cutoff-ok",
+         "both-flags", "order", "negative-cutoff", "continuous-with-filter"],
+)
+def test_cli_simulate_checks_the_sensor_at_the_period_it_runs(tmp_path, args, code, named):
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    r = CliRunner().invoke(app, ["simulate", _write(tmp_path, _C100), *_SIM, *args])
+    assert r.exit_code == code, r.output
+    assert all(n in r.output for n in named), r.output
+    assert "Traceback" not in r.output
+
+
+def test_simulate_flags_are_the_problem_keys(tmp_path):
+    from lyapforce.cli.simulate import sensor_overrides
+    from lyapforce.spec import load_problem
+
+    p = load_problem(_write(tmp_path, _C100))
+    s = sensor_overrides(p, 50.0, 2, 2, None, None)
+    assert s == replace(p.sensor, cutoff_hz=50.0, filter_order=2, delay_samples=2)
+    assert sensor_overrides(p, 0.0, None, None, None, None).cutoff_hz is None  # 0: no filter
+    assert sensor_overrides(p, None, None, None, None, None) == p.sensor
+
+
+def test_library_runs_check_the_sensor_at_an_overridden_period(tmp_path):
+    from lyapforce.campaign import campaign_size
+    from lyapforce.spec import load_problem
+
+    p = load_problem(_write(tmp_path, _C100))
+    g = Gains(2000.0, 150.0, 0.5, 5.0)
+    with pytest.raises(SpecError, match=r"sensor\.cutoff_hz: .* of sample_period = 0\.01 s"):
+        simulate(p, g, robot=_robot(), sample_period=0.01, duration=0.05)
+    with pytest.raises(SpecError, match=r"sensor\.cutoff_hz"):
+        campaign_size(p, 4, sample_period=0.01)
+    res = simulate(p, g, robot=_robot(), sample_period=0.002, duration=0.05)  # 100 < 250 Hz
+    assert res.t[-1] == pytest.approx(0.05)
+    assert campaign_size(p, 4, sample_period=0.002).steps > 0

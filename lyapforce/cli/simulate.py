@@ -84,6 +84,72 @@ def controller_overrides(
         raise controller_flag_error(exc, given) from None
 
 
+#: The sensor flags and the ``[sensor]`` keys they stand for.
+SENSOR_FLAGS = {"cutoff_hz": "--cutoff-hz", "filter_order": "--filter-order",
+                "delay_samples": "--delay-samples", "noise_std": "--noise"}
+
+
+def sensor_overrides(
+    problem: Problem,
+    cutoff_hz: float | None,
+    filter_order: int | None,
+    delay_samples: int | None,
+    noise: float | None,
+    sample_period: float | None,
+) -> Any:
+    """The problem's ``[sensor]`` with the sensor flags applied, checked at the run's period.
+
+    Validated as the table is; an error names the flag when the value came from one (and the
+    key when it came from the file), and the cut-off is checked against the Nyquist frequency
+    of the period the run uses (``--sample-period`` or ``simulation.sample_period``), naming
+    both.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    cutoff_hz : float or None
+        ``--cutoff-hz``, Hz (0: no filter).
+    filter_order : int or None
+        ``--filter-order``.
+    delay_samples : int or None
+        ``--delay-samples``.
+    noise : float or None
+        ``--noise``, N.
+    sample_period : float or None
+        ``--sample-period``, s.
+
+    Returns
+    -------
+    SensorSpec
+    """
+    from ..errors import SpecError
+    from ..spec import SensorSpec
+
+    s = problem.sensor
+    given = {"cutoff_hz": cutoff_hz, "filter_order": filter_order,
+             "delay_samples": delay_samples, "noise_std": noise}
+    given = {k: v for k, v in given.items() if v is not None}
+    if given.get("cutoff_hz") == 0:  # --cutoff-hz 0: no filter
+        given["cutoff_hz"] = None
+    base = {"cutoff_hz": s.cutoff_hz, "filter_order": s.filter_order, "damping": s.damping,
+            "delay_samples": s.delay_samples, "noise_std": s.noise_std}
+    try:
+        spec = SensorSpec(**{**base, **given})
+    except SpecError as exc:
+        name = exc.field.removeprefix("sensor.")
+        if name in given:
+            raise SpecError(SENSOR_FLAGS[name], exc.message) from None
+        raise
+    T = problem.simulation.sample_period if sample_period is None else sample_period
+    spec.check_period(
+        T,
+        "--sample-period" if sample_period is not None else "simulation.sample_period",
+        "--cutoff-hz" if "cutoff_hz" in given else "sensor.cutoff_hz",
+    )
+    return spec
+
+
 def resolve_gains(problem: Problem, flags: Overrides, *, show_progress: bool | None = None) -> Design:
     """The design a run uses (:func:`lyapforce.workflow.design`): flags > ``[gains]`` > tuned.
 
@@ -205,11 +271,14 @@ def simulate_command(
     noise: Annotated[
         float | None, typer.Option("--noise", help="Force-sensor noise std, N (digital runs; default the problem's [sensor]).")
     ] = None,
-    sensor_filter: Annotated[
-        float | None, typer.Option("--filter", help="Force-sensor filter time constant 1/(2π f_c), s (0: none).")
+    cutoff_hz: Annotated[
+        float | None, typer.Option("--cutoff-hz", help="Force-filter cut-off f_c, Hz, below 1/(2T) (sensor.cutoff_hz; 0: no filter).")
+    ] = None,
+    filter_order: Annotated[
+        int | None, typer.Option("--filter-order", help="Force-filter order, 1 or 2 (sensor.filter_order).")
     ] = None,
     delay_samples: Annotated[
-        int | None, typer.Option("--delay-samples", help="Force-signal delay, samples (default the problem's).")
+        int | None, typer.Option("--delay-samples", help="Force-signal delay, samples (sensor.delay_samples).")
     ] = None,
     integral: IntegralOpt = None,
     integral_limit: IntegralLimitOpt = None,
@@ -230,14 +299,10 @@ def simulate_command(
     output_path(plot, "--plot", (".png", ".svg"))
     prob = controller_overrides(flags.load(problem), integral, integral_limit, contact_threshold,
                                 approach_speed_limit)
-    # The sensor flags override the problem's [sensor]; checked before any tuning.
-    base = SensorModel.from_spec(prob.sensor, seed)
-    sensor = replace(
-        base,
-        noise_std=base.noise_std if noise is None else noise,
-        filter_time_constant=base.filter_time_constant if sensor_filter is None else sensor_filter,
-        delay_samples=base.delay_samples if delay_samples is None else delay_samples,
-    )
+    # The sensor flags override the problem's [sensor]; checked at the run's period before any
+    # tuning.
+    spec = sensor_overrides(prob, cutoff_hz, filter_order, delay_samples, noise, sample_period)
+    sensor = SensorModel.from_spec(spec, seed)
     prob = simulated_problem(prob, quiet)
     from ..limits import check_planned_simulation
     from ..simulate import DEFAULT_CONTINUOUS_STEP
