@@ -862,3 +862,54 @@ def test_library_runs_check_the_sensor_at_an_overridden_period(tmp_path):
     res = simulate(p, g, robot=_robot(), sample_period=0.002, duration=0.05)  # 100 < 250 Hz
     assert res.t[-1] == pytest.approx(0.05)
     assert campaign_size(p, 4, sample_period=0.002).steps > 0
+
+
+# --------------------------------------------------------------------------- tune's requirement text
+def test_tune_text_and_json_state_the_requirement_and_both_sets_of_limits():
+    from lyapforce.cli.tune import render_tune, tune_json
+    from lyapforce.envelope import EnvelopeRequirement
+    from lyapforce.spec import Range, load_problem
+    from lyapforce.workflow import design
+
+    p = load_problem("examples/point_mass.toml")
+    d = design(p)
+    assert tune_json(d)["requirement"] is None
+    assert "design requirement" not in render_tune(d)
+    # the narrowed limits the requirement loop would hand to tune, and its verdict
+    lim = p.limits
+    used = replace(lim, kd=Range(200.0, lim.kd.hi, "limits.kd"), ki=Range(lim.ki.lo, 5.0, "limits.ki"))
+    a = approach_speed_max(d.gains, d.plant, (1e4, 4e4), T=1e-3, f_dn=5.0, setpoint_depth=0.02,
+                           start_offset=0.02, settle=0.5, speeds=(0.005, 0.05), n_scan=3)
+    req = EnvelopeRequirement(True, 150.0, 0.5, a, 4,
+                              ("limits.kd.min = 200", "limits.ki.max = 5"))
+    run = replace(d, tuned=replace(d.tuned, limits=used), envelope_requirement=req)
+    text = render_tune(run)
+    assert ("design requirement met: max_force 150 N, approach_speed 0.5 m/s (limits narrowed to "
+            "meet it: limits.kd.min = 200, limits.ki.max = 5") in text
+    assert "limits [5, 400], narrowed to [200, 400]" in text  # the file's, then the used ones
+    assert "limits [0.5, 50], narrowed to [0.5, 5]" in text
+    assert "limits [50, 4000]\n" in text  # k_P: not narrowed, no second range
+    js = tune_json(run)
+    assert js["requirement"]["met"] is True and js["requirement"]["tries"] == 4
+    assert js["requirement"]["narrowed_limits"] == {"kd": {"min": 200.0, "max": 400.0},
+                                                    "ki": {"min": 0.5, "max": 5.0}}
+    assert js["requirement"]["approach_speed_max"] == a.speed_max
+    assert js["limits"]["kd"]["lo"] == 5.0 and js["limits_used"]["kd"]["lo"] == 200.0
+
+
+@pytest.mark.slow
+def test_cli_tune_reports_the_met_requirement(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    text = open("examples/point_mass.toml").read() + "max_force = 150.0\napproach_speed = 0.5\n"
+    f = _write(tmp_path, text)
+    r = CliRunner().invoke(app, ["tune", f, "-q"])
+    assert r.exit_code == 0, r.output
+    assert "design requirement met: max_force 150 N, approach_speed 0.5 m/s" in r.output
+    assert "limits [5, 400], narrowed to" in r.output
+    js = json.loads(CliRunner().invoke(app, ["tune", f, "--json", "-q"]).stdout)
+    assert js["requirement"]["met"] and js["requirement"]["narrowed_limits"]

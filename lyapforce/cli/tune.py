@@ -12,6 +12,7 @@ import time
 import warnings
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -142,7 +143,6 @@ def render_tune(run: Design, region=None, report: Path | None = None) -> str:  #
     assert run.tuned is not None, "render_tune shows a tuned design"
     r, b, g = run.tuned, run.plant, run.tuned.gains
     m = r.check.margins
-    lim = r.limits
     kmin, kmax = r.stiffness
     roa, e_max = region if region is not None else (None, None)
     lines = [
@@ -153,11 +153,11 @@ def render_tune(run: Design, region=None, report: Path | None = None) -> str:  #
         *_bounds_note(run.bounds.kind),
         "",
         "gains (certified):",
-        f"  k_P = {num(g.kp):>12} N/m     limits [{num(lim.kp.lo)}, {num(lim.kp.hi)}]",
-        f"  k_D = {num(g.kd):>12} N·s/m   limits [{num(lim.kd.lo)}, {num(lim.kd.hi)}]",
-        f"  k_F = {num(g.kf):>12}         limits [{num(lim.kf.lo)}, {num(lim.kf.hi)}]",
-        f"  k_I = {num(g.ki):>12} 1/s     limits [{num(lim.ki.lo)}, {num(lim.ki.hi)}]",
+        *(f"  {label} = {num(getattr(g, key)):>12} {unit:<7} limits {_range_text(run, key)}"
+          for key, label, unit in (("kp", "k_P", "N/m"), ("kd", "k_D", "N·s/m"),
+                                   ("kf", "k_F", ""), ("ki", "k_I", "1/s"))),
         f"active limits: {', '.join(r.active_limits) if r.active_limits else 'none'}",
+        *_requirement_lines(run),
         "",
         f"ρ = {num(r.rho)} 1/s; window {rho_window_text(r.check.rho_interval)}",
         "  (the design's ρ; `lyapforce check` picks ρ by max-min relative slack — give it --rho "
@@ -175,6 +175,83 @@ def render_tune(run: Design, region=None, report: Path | None = None) -> str:  #
         *solver_lines(r.stats, r.inaccurate, "design"),
     ]
     return "\n".join(lines)
+
+
+def _range_text(run: Design, key: str) -> str:
+    """The problem file's limits of one gain, and the narrowed ones the design used if any."""
+    mine, used = getattr(run.problem.limits, key), getattr(run.tuned.limits, key)
+    text = f"[{num(mine.lo)}, {num(mine.hi)}]"
+    if (used.lo, used.hi) != (mine.lo, mine.hi):
+        text += f", narrowed to [{num(used.lo)}, {num(used.hi)}]"
+    return text
+
+
+def _requirement_text(req: Any) -> str:
+    """``max_force 150 N, approach_speed 0.5 m/s`` of an envelope requirement."""
+    parts = [f"max_force {num(req.max_force, 'N')}" if req.max_force is not None else "",
+             f"approach_speed {num(req.approach_speed, 'm/s')}"
+             if req.approach_speed is not None else ""]
+    return ", ".join(p for p in parts if p) or "a bounce-free approach"
+
+
+def _requirement_lines(run: Design) -> list[str]:
+    """The design requirement (``design.max_force`` / ``design.approach_speed``), when set."""
+    req = run.envelope_requirement
+    if req is None:
+        return []
+    head = f"design requirement {'met' if req.met else 'NOT met'}: {_requirement_text(req)}"
+    if req.changed_limits:
+        head += (" (limits narrowed to meet it: " + ", ".join(req.changed_limits)
+                 + "; the problem file's limits are unchanged)")
+    a = req.approach
+    upto = ("at every set-point speed up to" if a.status.value == "passes at every speed scanned"
+            else "up to set-point speed")
+    got = ("no bounce-free approach" if a.speed_max is None else
+           f"bounce-free approach {upto} {num(a.speed_max, 'm/s', 4)}"
+           + (f", peak force {num(a.peak_force, 'N', 4)}" if a.peak_force is not None else "")
+           + (f", impact at {num(a.impact_speed, 'm/s', 4)}" if a.impact_speed is not None
+              else ""))
+    return [head, f"  envelope of these gains: {got} ({a.integral} integral; {req.tries} "
+                  f"design(s) tried)"]
+
+
+def requirement_json(run: Design) -> dict | None:
+    """The ``requirement`` object of ``tune --json``: met, narrowed limits, envelope numbers.
+
+    Parameters
+    ----------
+    run : Design
+        The design.
+
+    Returns
+    -------
+    dict or None
+        None when the problem sets neither ``design.max_force`` nor ``design.approach_speed``.
+    """
+    req = run.envelope_requirement
+    if req is None:
+        return None
+    a = req.approach
+    narrowed = {}
+    if run.tuned is not None:
+        for key in ("kp", "kd", "kf", "ki"):
+            mine, used = getattr(run.problem.limits, key), getattr(run.tuned.limits, key)
+            if (used.lo, used.hi) != (mine.lo, mine.hi):
+                narrowed[key] = {"min": used.lo, "max": used.hi}
+    return {
+        "met": req.met,
+        "max_force": req.max_force,
+        "approach_speed": req.approach_speed,
+        "changed_limits": list(req.changed_limits),
+        "narrowed_limits": narrowed,
+        "tries": req.tries,
+        "approach_speed_max": a.speed_max,
+        "approach_status": a.status.value,
+        "peak_force": a.peak_force,
+        "impact_speed": a.impact_speed,
+        "failure": a.failure,
+        "integral": a.integral,
+    }
 
 
 def _bounds_note(kind: BoundsKind) -> list[str]:
@@ -265,6 +342,9 @@ def tune_json(run: Design) -> dict:
         "inaccurate": r.inaccurate,
         "check": to_dict(r.check),
         "robust_check": to_dict(r.robust_check),
+        "limits": to_dict(run.problem.limits),
+        "limits_used": to_dict(r.limits),
+        "requirement": requirement_json(run),
     }
 
 
