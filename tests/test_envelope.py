@@ -913,3 +913,31 @@ def test_cli_tune_reports_the_met_requirement(tmp_path):
     assert "limits [5, 400], narrowed to" in r.output
     js = json.loads(CliRunner().invoke(app, ["tune", f, "--json", "-q"]).stdout)
     assert js["requirement"]["met"] and js["requirement"]["narrowed_limits"]
+
+
+# --------------------------------------------------------------------------- the sensor example
+def test_ur5_sensor_example_loads_with_its_sensor_and_controller():
+    import tomllib
+
+    from lyapforce.spec import load_problem, problem_json_schema
+
+    jsonschema = pytest.importorskip("jsonschema")
+    path = "examples/ur5_sensor.toml"
+    with open(path, "rb") as fh:
+        jsonschema.validate(tomllib.load(fh), problem_json_schema())
+    p = load_problem(path)
+    assert p.simulation.sample_period == 1e-3
+    assert (p.sensor.cutoff_hz, p.sensor.filter_order, p.sensor.delay_samples) == (100.0, 2, 2)
+    assert p.controller.integral == "in_contact"
+
+
+@pytest.mark.slow
+def test_ur5_sensor_example_envelope_runs_with_the_sensor_in_the_loop():
+    from lyapforce.spec import load_problem
+
+    env = envelope(load_problem("examples/ur5_sensor.toml"), confirm=False, figure=False)
+    d = env.to_dict()
+    assert d["k_max_sampled"] is not None and d["k_max_sampled"] > env.stiffness_range[1]
+    assert d["approach_speed_max"] is not None and d["approach_speed_max"] > 0
+    assert "a 100 Hz force filter of order 2" in d["k_max_sampled_detail"]["scope"]
+    assert "with a 100 Hz filter and a 2-sample delay" in d["summary"]
