@@ -20,6 +20,7 @@ used):
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import replace
 from types import SimpleNamespace
 
@@ -170,6 +171,78 @@ def test_k_max_sampled_matches_the_jury_closed_form():
     assert lim.k_max == pytest.approx(k_star, rel=LIMIT_RTOL)
     # continuous time: k'_F k_D = 100 >= λ_M k_I, stable at every k
     assert k_max_continuous(g, pb) is None
+
+
+def _jury_k(kd: float, beta: float, T: float) -> float:
+    """The first root in k of Jury's ``P(-1) = 0``, ``k_D tan(ωT/2) = βω``, ``k = βω²``."""
+    omega = scipy.optimize.brentq(lambda w: beta * w - kd * math.tan(w * T / 2), 1.0,
+                                  (math.pi - 1e-9) / T, xtol=1e-12)
+    return beta * omega**2
+
+
+def _independent_radius(g, beta: float, k: float, T: float) -> float:
+    """Spectral radius of the normal channel's ZOH loop, built here from ``scipy.linalg.expm``.
+
+    Plant on ``(e, v)``: ``ė = -v``, ``β v̇ = w + k e``; law ``w = -k_D v + (k_P + k_F k) e +
+    k_I k σ``, ``σ⁺ = σ + T e`` (ideal sensor, no delay).
+    """
+    import scipy.linalg
+
+    A = np.array([[0.0, -1.0], [k / beta, 0.0]])
+    Bc = np.array([[0.0], [1.0 / beta]])
+    M = scipy.linalg.expm(np.block([[A, Bc], [np.zeros((1, 3))]]) * T)
+    Phi, Gam = M[:2, :2], M[:2, 2]
+    w = np.array([g.kp + g.kf * k, -g.kd, g.ki * k])  # on (e, v, σ)
+    Acl = np.zeros((3, 3))
+    Acl[:2, :2] = Phi
+    Acl[:2, :] += np.outer(Gam, w)
+    Acl[2] = [T, 0.0, 1.0]
+    return _radius(Acl)
+
+
+@pytest.fixture(scope="module")
+def point_mass_envelope():
+    from lyapforce.spec import load_problem
+
+    return envelope(load_problem("examples/point_mass.toml"), confirm=False, figure=False)
+
+
+def test_point_mass_example_k_max_sampled_is_the_first_jury_loss(point_mass_envelope):
+    # The old doubling scan jumped from 1.68e7 (stable) to 3.36e7 (stable again: the resonance
+    # aliased past Nyquist) and bisected onto the second crossing, 2.34e7: the loop was already
+    # unstable at 1.83e7. The first loss is Jury's closed form at β = λ_m (k_I → 0; k_I = 16
+    # moves it by 4e-5).
+    env = point_mass_envelope
+    ks = env.k_max_sampled
+    T, g, beta = env.sample_period, env.gains, env.lambda_min
+    assert ks.status is EnvelopeStatus.BOUNDED and ks.worst_beta == pytest.approx(beta)
+    assert ks.k_max == pytest.approx(_jury_k(g.kd, beta, T), rel=LIMIT_RTOL)
+    assert env.to_dict()["k_max_sampled"] == ks.k_max
+    assert "geometric scan of ratio" in ks.method
+    # independent evaluation either side, at every inertia of the bounds for "below"
+    for b in np.geomspace(env.lambda_min, env.lambda_max, 7):
+        assert _independent_radius(g, b, ks.k_max * (1 - SIDE), T) < 1.0
+    assert _independent_radius(g, beta, ks.k_max * (1 + SIDE), T) > 1.0
+    # and the stretch the old answer sat in: stable again above the first band, still below 2.34e7
+    assert _independent_radius(g, beta, 2.1e7, T) < 1.0 < _independent_radius(g, beta, 1.9e7, T)
+
+
+def test_k_max_sampled_finds_a_nyquist_band_narrower_than_the_scan_ratio():
+    # The default problem's gains on β = 20 kg: k_D T/β = 0.025, the band of instability below
+    # β(π/T)² is 1 % wide, under the scan's 4.4 % step, and the loop is stable again above it.
+    # The scan checks the band explicitly (nyquist_band_stiffness), so k_max is its lower edge.
+    from lyapforce._scan import SCAN_RATIO
+
+    beta, T = 20.0, 1e-3
+    g = Gains(5000.0, 500.0, 0.0, 4.83)
+    k_star, k_nyq = _jury_k(g.kd, beta, T), beta * (math.pi / T) ** 2
+    assert k_nyq / k_star < SCAN_RATIO
+    lim = k_max_sampled(g, PlantBounds(lambda_max=beta, phi=0.0, lambda_min=beta), T)
+    assert lim.k_max == pytest.approx(k_star, rel=LIMIT_RTOL)
+    assert _independent_radius(g, beta, lim.k_max * (1 - SIDE), T) < 1.0
+    assert _independent_radius(g, beta, lim.k_max * (1 + SIDE), T) > 1.0
+    # stable again past the band: a scan stepping over it would report a later loss
+    assert _independent_radius(g, beta, k_nyq * 1.02, T) < 1.0
 
 
 @pytest.mark.parametrize(
@@ -499,8 +572,9 @@ def test_cli_simulate_sensor_and_integral_flags():
                                  "in_contact", "--approach-speed-limit", "0.1", "--json", "-q"])
     assert r.exit_code == 0, r.output
     assert json.loads(r.stdout)["duration"] == pytest.approx(0.2)
+    # A value given on the command line is named by its flag, not by the [sensor] key.
     bad = CliRunner().invoke(app, ["simulate", "examples/point_mass.toml", "--delay-samples", "-1"])
-    assert bad.exit_code == 2 and "sensor.delay_samples" in bad.output
+    assert bad.exit_code == 2 and "error: --delay-samples: must be a whole number" in bad.output
 
 
 # --------------------------------------------------------------------------- design requirement
@@ -609,3 +683,261 @@ def test_cli_envelope_reports_the_design_requirement(tmp_path):
     assert r.exit_code == 0, r.output
     assert "design requirement" in r.output
     assert "NOT met (peak <= 25 N, up to 0.5 m/s)" in r.output
+
+
+# --------------------------------------------------------------------------- failure reasons, text
+def _write(tmp_path, text: str):
+    f = tmp_path / "p.toml"
+    f.write_text(text)
+    return str(f)
+
+
+_POINT_T10 = (
+    '[bounds]\nlambda_min = 2.0\nlambda_max = 5.0\nphi = 0.0\n'
+    '[environment]\nnormal = [0, 0, 1]\npoint = [0, 0, 0]\nstiffness = 1e4\n'
+    '[task]\nposition = [0, 0, 0.01]\nforce = 10.0\n'
+    '[simulation]\nsample_period = 0.01\nstart_offset = 0.02\nduration = 1.0\n'
+)
+
+
+def test_free_space_instability_is_named_not_a_loss_of_contact(tmp_path):
+    # k_D T/β = 5 > 2 at β = 2 kg: the free mass under sampled damping diverges before contact.
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    g = Gains(100.0, 1000.0, 0.0, 1.0)
+    pb = PlantBounds(lambda_max=5.0, phi=0.0, lambda_min=2.0)
+    lim = approach_speed_max(g, pb, (1e4, 1e4), T=0.01, f_dn=10.0, setpoint_depth=0.01,
+                             start_offset=0.02, settle=1.0)
+    assert lim.unstable_loop == "free space" and lim.speed_max is None
+    assert "unstable in free space, before contact" in lim.failure
+    # the just-stable side: k_D T/β just below 2 at β = λ_m has no such verdict
+    ok = approach_speed_max(replace(g, kd=2 * 2.0 / 0.01 * (1 - SIDE)), pb, (1e4, 1e4), T=0.01,
+                            f_dn=10.0, setpoint_depth=0.01, start_offset=0.02, settle=1.0)
+    assert ok.unstable_loop is None
+    r = CliRunner().invoke(app, ["envelope", _write(tmp_path, _POINT_T10), "--kp", "100", "--kd",
+                                 "1000", "--kf", "0", "--ki", "1", "--no-confirm", "-q"])
+    assert r.exit_code == 0, r.output
+    assert "unstable in free space" in r.output
+    assert "loses contact" not in r.output and "above it" not in r.output
+
+
+def test_contact_instability_at_every_stiffness_is_named():
+    # A slow filter and a long delay on the force signal: stable in free space, unstable in
+    # contact at every (β, k) of the grid (independently: the sampled verdict there).
+    from lyapforce.sampled import sampled_verdict
+
+    g, s = Gains(1000.0, 100.0, 4.0, 5.0), SensorSpec(cutoff_hz=5.0, delay_samples=10)
+    pb = PlantBounds(lambda_max=6.0, phi=0.0, lambda_min=2.0)
+    for b in (2.0, 6.0):
+        for k in (1e4, 4e4):
+            assert not sampled_verdict(g, PlantBounds(lambda_max=b, phi=0.0, lambda_min=b), k,
+                                       1e-3, sensor=s).stable
+    lim = approach_speed_max(g, pb, (1e4, 4e4), T=1e-3, f_dn=5.0, setpoint_depth=0.01,
+                             start_offset=0.02, settle=0.5, sensor=s)
+    assert lim.unstable_loop == "contact"
+    assert "unstable in contact at every stiffness" in lim.failure
+
+
+def test_peak_and_max_force_print_with_digits_that_differ():
+    # max_force a hair below the peak at the failing speed: "150 N above 150 N" said nothing.
+    import re
+
+    g = Gains(2000.0, 150.0, 0.5, 5.0)
+    pb = PlantBounds(lambda_max=BETA, phi=0.0, lambda_min=BETA)
+    kw = dict(T=1e-3, f_dn=10.0, setpoint_depth=0.01, start_offset=0.02, settle=1.0)
+    peak = float(approach_runs(g, BETA, 1e4, 0.3, **kw).peak_force[0])
+    mf = peak * (1 - 1e-7)
+    lim = approach_speed_max(g, pb, (1e4, 1e4), **kw, max_force=mf, speeds=(0.01, 0.3),
+                             n_scan=2, rounds=0)
+    assert lim.status is EnvelopeStatus.BOUNDED and lim.bracket[1] == pytest.approx(0.3)
+    m = re.fullmatch(r"peak force (\S+) N above design\.max_force = (\S+) N", lim.failure)
+    assert m is not None, lim.failure
+    shown_peak, shown_max = m.groups()
+    assert shown_peak != shown_max and float(shown_peak) > float(shown_max)
+    assert float(shown_max) == pytest.approx(mf, rel=1e-6)
+
+
+def test_envelope_text_says_which_loop_and_which_speed(tmp_path):
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    text = (_POINT_T10.replace("sample_period = 0.01", "sample_period = 0.001")
+            + '[sensor]\ncutoff_hz = 100.0\nfilter_order = 2\ndelay_samples = 2\n')
+    r = CliRunner().invoke(app, ["envelope", _write(tmp_path, text), "--kp", "2000", "--kd",
+                                 "150", "--kf", "0.5", "--ki", "5", "--no-confirm", "-q"])
+    assert r.exit_code == 0, r.output
+    out = r.output
+    assert "zero-order hold at T = 1 ms" in out
+    assert "a 100 Hz force filter of order 2" in out
+    assert "a 2-sample transport delay on the force signal" in out
+    assert "no computation/command delay" in out
+    assert "geometric scan of ratio 1.044" in out
+    assert "set point moving into the surface from rest 20 mm off it" in out
+    summary = next(line for line in out.splitlines() if line.startswith("stable on surfaces"))
+    m = re.search(r"set point from 20 mm off the surface, impact at (\S+) m/s", summary)
+    assert m is not None, summary
+    # the impact speed shown is the arm's, below the set point's (it starts at rest)
+    v_max = float(re.search(r"bounce-free approach up to (\S+) m/s", summary).group(1))
+    assert 0 < float(m.group(1)) < v_max
+
+
+def test_figure_names_a_limit_above_the_plotted_range_instead_of_drawing_it():
+    from lyapforce.envelope import FIGURE_STIFFNESS
+    from lyapforce.plots import plot_envelope
+
+    p = replace(_point_problem(stiffness=(5e3, 2e4), duration=0.5),
+                gains=Gains(2000.0, 150.0, 0.0, 5.0))  # k_F = 0: k_max near β(π/T)²
+    env = envelope(p, confirm=False)
+    ks = env.k_max_sampled.k_max
+    assert ks > FIGURE_STIFFNESS[1]
+    fig = plot_envelope(env)
+    for ax in fig.axes[:2]:
+        texts = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert any("largest stiffness" in t and "above the plotted range" in t for t in texts)
+        xs = [float(np.asarray(ln.get_xdata())[0]) for ln in ax.lines if len(ln.get_xdata())]
+        assert all(x <= FIGURE_STIFFNESS[1] for x in xs)  # nothing drawn off the axis
+    # inside the range it is a line, as before
+    lim = replace(env.k_max_sampled, k_max=1e5)
+    fig = plot_envelope(replace(env, k_max_sampled=lim))
+    assert any(float(np.asarray(ln.get_xdata())[0]) == 1e5 for ln in fig.axes[0].lines)
+
+
+# --------------------------------------------------------------------------- sensor flags, period
+_C100 = _POINT_T10.replace("sample_period = 0.01", "sample_period = 0.001") + (
+    '[sensor]\ncutoff_hz = 100.0\n')
+_SIM = ["--kp", "2000", "--kd", "150", "--kf", "0.5", "--ki", "5", "--duration", "0.1", "-q"]
+
+
+@pytest.mark.parametrize(
+    ("args", "code", "named"),
+    [
+        # the file's 100 Hz cut-off against the overridden period: Nyquist 50 Hz, then 250 Hz
+        (["--sample-period", "0.01"], 2, ("error: sensor.cutoff_hz: 100 Hz", "--sample-period")),
+        (["--sample-period", "0.002"], 0, ()),
+        (["--cutoff-hz", "600"], 2, ("error: --cutoff-hz: 600 Hz", "simulation.sample_period")),
+        (["--cutoff-hz", "499"], 0, ()),
+        (["--cutoff-hz", "100", "--sample-period", "0.01"], 2, ("--cutoff-hz", "--sample-period")),
+        (["--filter-order", "3"], 2, ("error: --filter-order: must be 1 or 2",)),
+        (["--cutoff-hz", "-5"], 2, ("error: --cutoff-hz: must be > 0 Hz",)),
+        (["--sample-period", "0"], 2, ("give --sample-period > 0",)),
+    ],
+    ids=["file-cutoff-vs-flag-period", "below-nyquist", "flag-cutoff", "flag-cutoff-ok",
+         "both-flags", "order", "negative-cutoff", "continuous-with-filter"],
+)
+def test_cli_simulate_checks_the_sensor_at_the_period_it_runs(tmp_path, args, code, named):
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    r = CliRunner().invoke(app, ["simulate", _write(tmp_path, _C100), *_SIM, *args])
+    assert r.exit_code == code, r.output
+    assert all(n in r.output for n in named), r.output
+    assert "Traceback" not in r.output
+
+
+def test_simulate_flags_are_the_problem_keys(tmp_path):
+    from lyapforce.cli.simulate import sensor_overrides
+    from lyapforce.spec import load_problem
+
+    p = load_problem(_write(tmp_path, _C100))
+    s = sensor_overrides(p, 50.0, 2, 2, None, None)
+    assert s == replace(p.sensor, cutoff_hz=50.0, filter_order=2, delay_samples=2)
+    assert sensor_overrides(p, 0.0, None, None, None, None).cutoff_hz is None  # 0: no filter
+    assert sensor_overrides(p, None, None, None, None, None) == p.sensor
+
+
+def test_library_runs_check_the_sensor_at_an_overridden_period(tmp_path):
+    from lyapforce.campaign import campaign_size
+    from lyapforce.spec import load_problem
+
+    p = load_problem(_write(tmp_path, _C100))
+    g = Gains(2000.0, 150.0, 0.5, 5.0)
+    with pytest.raises(SpecError, match=r"sensor\.cutoff_hz: .* of sample_period = 0\.01 s"):
+        simulate(p, g, robot=_robot(), sample_period=0.01, duration=0.05)
+    with pytest.raises(SpecError, match=r"sensor\.cutoff_hz"):
+        campaign_size(p, 4, sample_period=0.01)
+    res = simulate(p, g, robot=_robot(), sample_period=0.002, duration=0.05)  # 100 < 250 Hz
+    assert res.t[-1] == pytest.approx(0.05)
+    assert campaign_size(p, 4, sample_period=0.002).steps > 0
+
+
+# --------------------------------------------------------------------------- tune's requirement text
+def test_tune_text_and_json_state_the_requirement_and_both_sets_of_limits():
+    from lyapforce.cli.tune import render_tune, tune_json
+    from lyapforce.envelope import EnvelopeRequirement
+    from lyapforce.spec import Range, load_problem
+    from lyapforce.workflow import design
+
+    p = load_problem("examples/point_mass.toml")
+    d = design(p)
+    assert tune_json(d)["requirement"] is None
+    assert "design requirement" not in render_tune(d)
+    # the narrowed limits the requirement loop would hand to tune, and its verdict
+    lim = p.limits
+    used = replace(lim, kd=Range(200.0, lim.kd.hi, "limits.kd"), ki=Range(lim.ki.lo, 5.0, "limits.ki"))
+    a = approach_speed_max(d.gains, d.plant, (1e4, 4e4), T=1e-3, f_dn=5.0, setpoint_depth=0.02,
+                           start_offset=0.02, settle=0.5, speeds=(0.005, 0.05), n_scan=3)
+    req = EnvelopeRequirement(True, 150.0, 0.5, a, 4,
+                              ("limits.kd.min = 200", "limits.ki.max = 5"))
+    run = replace(d, tuned=replace(d.tuned, limits=used), envelope_requirement=req)
+    text = render_tune(run)
+    assert ("design requirement met: max_force 150 N, approach_speed 0.5 m/s (limits narrowed to "
+            "meet it: limits.kd.min = 200, limits.ki.max = 5") in text
+    assert "limits [5, 400], narrowed to [200, 400]" in text  # the file's, then the used ones
+    assert "limits [0.5, 50], narrowed to [0.5, 5]" in text
+    assert "limits [50, 4000]\n" in text  # k_P: not narrowed, no second range
+    js = tune_json(run)
+    assert js["requirement"]["met"] is True and js["requirement"]["tries"] == 4
+    assert js["requirement"]["narrowed_limits"] == {"kd": {"min": 200.0, "max": 400.0},
+                                                    "ki": {"min": 0.5, "max": 5.0}}
+    assert js["requirement"]["approach_speed_max"] == a.speed_max
+    assert js["limits"]["kd"]["lo"] == 5.0 and js["limits_used"]["kd"]["lo"] == 200.0
+
+
+@pytest.mark.slow
+def test_cli_tune_reports_the_met_requirement(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    text = open("examples/point_mass.toml").read() + "max_force = 150.0\napproach_speed = 0.5\n"
+    f = _write(tmp_path, text)
+    r = CliRunner().invoke(app, ["tune", f, "-q"])
+    assert r.exit_code == 0, r.output
+    assert "design requirement met: max_force 150 N, approach_speed 0.5 m/s" in r.output
+    assert "limits [5, 400], narrowed to" in r.output
+    js = json.loads(CliRunner().invoke(app, ["tune", f, "--json", "-q"]).stdout)
+    assert js["requirement"]["met"] and js["requirement"]["narrowed_limits"]
+
+
+# --------------------------------------------------------------------------- the sensor example
+def test_ur5_sensor_example_loads_with_its_sensor_and_controller():
+    import tomllib
+
+    from lyapforce.spec import load_problem, problem_json_schema
+
+    jsonschema = pytest.importorskip("jsonschema")
+    path = "examples/ur5_sensor.toml"
+    with open(path, "rb") as fh:
+        jsonschema.validate(tomllib.load(fh), problem_json_schema())
+    p = load_problem(path)
+    assert p.simulation.sample_period == 1e-3
+    assert (p.sensor.cutoff_hz, p.sensor.filter_order, p.sensor.delay_samples) == (100.0, 2, 2)
+    assert p.controller.integral == "in_contact"
+
+
+@pytest.mark.slow
+def test_ur5_sensor_example_envelope_runs_with_the_sensor_in_the_loop():
+    from lyapforce.spec import load_problem
+
+    env = envelope(load_problem("examples/ur5_sensor.toml"), confirm=False, figure=False)
+    d = env.to_dict()
+    assert d["k_max_sampled"] is not None and d["k_max_sampled"] > env.stiffness_range[1]
+    assert d["approach_speed_max"] is not None and d["approach_speed_max"] > 0
+    assert "a 100 Hz force filter of order 2" in d["k_max_sampled_detail"]["scope"]
+    assert "with a 100 Hz filter and a 2-sample delay" in d["summary"]
