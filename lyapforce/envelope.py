@@ -64,9 +64,9 @@ from .sampled import (
     discretize,
     nyquist_band_stiffness,
     plant_matrices,
-    sampled_verdict,
     sensor_chain,
     spectral_radius,
+    verdict_in_stiffness,
 )
 from .spec import ControllerSpec, Gains, PlantBounds, Problem, SensorSpec, to_dict
 from .tolerances import SAMPLED_BISECTION_RTOL, SAMPLED_SPECTRAL_RTOL
@@ -252,8 +252,10 @@ def k_max_sampled(
                                      None, bt, how)
     lo_k, hi_k = float(k_range[0]), float(k_range[1])
 
+    verdict = verdict_in_stiffness(gains, bounds, T, sensor=sensor, n_grid=n_beta)
+
     def stable(k: float) -> tuple[bool, tuple[float, float]]:
-        v = sampled_verdict(gains, bounds, k, T, sensor=sensor, n_grid=n_beta)
+        v = verdict(k)
         return v.stable, (v.spectral_radius, v.worst_B[0][0])
 
     bands = (nyquist_band_stiffness(gains.kd, b, T) for b in bt)

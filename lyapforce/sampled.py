@@ -49,6 +49,7 @@ damping raises T_max). ``max_sample_period(gains, ...)`` reports the limit itsel
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -649,6 +650,44 @@ def sampled_verdict(
     pts = _samples(bounds, stiffness, n, vertices, n_grid)
     loops = [_loop(gains, B, k, n) for B, k in pts]
     return _verdict_over(loops, pts, bounds, t, bool(delay), sensor)
+
+
+def verdict_in_stiffness(
+    gains: Gains,
+    bounds: PlantBounds,
+    T: float,
+    *,
+    delay: bool = False,
+    n_grid: int = 3,
+    normal: Any = None,
+    sensor: Any = None,
+) -> Callable[[float], SampledVerdict]:
+    """:func:`sampled_verdict` at a single stiffness, as a function of that stiffness.
+
+    ``verdict_in_stiffness(g, b, T, ...)(k)`` is ``sampled_verdict(g, b, k, T, ...)`` (the
+    isotropic β grid at the one k); the inertia samples and the normal are built once, so a
+    stiffness scan builds only the loops at each k.
+
+    Parameters
+    ----------
+    gains, bounds, T, delay, n_grid, normal, sensor
+        As for :func:`sampled_verdict`.
+
+    Returns
+    -------
+    callable
+        ``k -> SampledVerdict``, k in N/m.
+    """
+    t = _period(T)
+    n = unit_normal(normal, None)
+    inertias = [B for B, _ in _samples(bounds, 1.0, n, "isotropic", n_grid)]
+
+    def at(k: float) -> SampledVerdict:
+        kk = float(k)
+        pts = [(B, kk) for B in inertias]
+        return _verdict_over([_loop(gains, B, kk, n) for B in inertias], pts, bounds, t, bool(delay), sensor)
+
+    return at
 
 
 @dataclass(frozen=True)

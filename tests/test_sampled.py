@@ -322,3 +322,14 @@ def test_max_sample_period_is_the_first_loss_in_a_band_narrower_than_the_scan_ra
     assert _normal_radius(g, beta, k, lim.max_period * (1 - side)) < 1.0
     assert _normal_radius(g, beta, k, lim.max_period * (1 + side)) > 1.0
     assert _normal_radius(g, beta, k, t_nyq * 1.05) < 1.0  # stable again past the band
+
+
+def test_verdict_in_stiffness_is_sampled_verdict_at_that_stiffness(rng: np.random.Generator) -> None:
+    """The stiffness scan's verdict (inertias built once) is sampled_verdict at the one k, field
+    for field, with and without a sensor, at random k over ten decades."""
+    g = Gains(kp=2000.0, kd=300.0, kf=0.5, ki=8.0)
+    b = PlantBounds(lambda_max=12.0, phi=5.0, lambda_min=1.5)
+    for sensor in (None, SensorSpec(cutoff_hz=80.0, filter_order=2, delay_samples=1)):
+        at = S.verdict_in_stiffness(g, b, 1e-3, n_grid=4, sensor=sensor)
+        for k in 10.0 ** rng.uniform(1.0, 9.0, 6):
+            assert at(k) == S.sampled_verdict(g, b, float(k), 1e-3, n_grid=4, sensor=sensor)
