@@ -290,9 +290,23 @@ def guaranteed_region_text(region: object, *, plain: bool = False) -> str:
 
 
 # --------------------------------------------------------------------------- prose
+_SUBSCRIPT = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")
+
+
+def _entry(match: re.Match[str]) -> str:
+    # Q38[0,1] (0-based, as sympy indexes) is the entry (Q₃₈)₁₂ (1-based, as the paper writes).
+    i, j = (str(int(g) + 1).translate(_SUBSCRIPT) for g in match.groups())
+    return f"(Q₃₈){i}{j}"
+
+
+def _power(match: re.Match[str]) -> str:
+    return match.group(1).translate(_SUPERSCRIPT)
+
+
 #: Plain-text notation of the derivation (lyapforce.symbolic) and how a reader sees it.
-_PROSE: tuple[tuple[str, str], ...] = (
+_PROSE: tuple[tuple[str, Any], ...] = (
     (r"\bVdot\b", "dV/dt"),
+    (r"\bQ38\[(\d+), ?(\d+)\]", _entry),
     (r"\bQ38\b", "Q₃₈"),
     (r"\bk\*P40_s\(k=([^)]*)\)", r"k·P₄₀ (sₙ, ṡₙ) block at k = \1 N/m"),
     (r"\bP40_xe\(([^)]*)\)", r"P₄₀ (ẋ, e) block at \1"),
@@ -311,6 +325,7 @@ _PROSE: tuple[tuple[str, str], ...] = (
     (r"\bs_n\b", "sₙ"),
     (r"\bf_dn\b", "f_dn"),
     (r"\bx_inf\b", "x∞"),
+    (r"\bf_inf\b", "f∞"),
     (r"\bx0\b", "x₀"),
     (r"\bx_d\b", "x_d"),
     (r"\blambda_M\b", "λ_M"),
@@ -318,19 +333,25 @@ _PROSE: tuple[tuple[str, str], ...] = (
     (r"\blambda\b", "λ"),
     (r"\brho\b", "ρ"),
     (r"\bPhi\b", "Φ"),
+    (r"\bbeta\b", "β"),
+    (r"\bdtau\b", "dτ"),
     (r"\bepsilon_i\b", "εᵢ"),
     (r"\bomega\b", "ω"),
+    (r"\bsqrt\(", "√("),
     (r"\|\|([^|]+)\|\|", r"‖\1‖"),
     (r"\bint_0\^t\b", "∫₀ᵗ"),
     (r"\^T\b", "ᵀ"),
     (r"\^-1/2", "^(−1/2)"),
     (r"\^-1\b", "⁻¹"),
-    (r"\^2\b", "²"),
-    (r"\*\*2\b", "²"),
+    (r"\^-(?![\w(])", "⁻"),  # K^-, the generalised inverse
+    (r"\^(\d)\b", _power),
+    (r"\*\*(\d+)\b", _power),
     (r"\s*\*\s*", " "),
     (r"\s+-\s+", " − "),
+    (r"(^|[\s(\[,])-(?=[^\W\d])", r"\1−"),  # a unary minus before a symbol (not a number)
     (r"<=", "≤"),
     (r">=", "≥"),
+    (r"\b2x2\b", "2×2"),
 )
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 from typer.testing import CliRunner
@@ -59,9 +60,24 @@ def test_text_table():
     assert result.exit_code == 0, result.output
     out = result.stdout
     assert "errata" in out and "DIFFERS" in out
-    assert "(43) k_P > lambda_M*rho**2" in out
+    assert "(43) k_P > λ_M ρ²" in out and "DIFFERS from print: k_P > λ_M² ρ²" in out
     for eq in ALL_EQS:
         assert f"({eq})" in out
+
+
+#: Plain-text code of the derivation that a reader must not meet (the report's notation is used).
+RAW_CODE = re.compile(r"\*\*|\bVdot\b|\bsdot|\^T\b|Q38|\blambda_[mM]\b|\brho\b|\bPhi\b|\w\*\w|\^-")
+
+
+def test_text_is_in_the_reports_notation_and_json_keeps_sympy(doc):
+    """Text mode writes the forms with prose (ρ, λ_M, k_D², dV/dt, nᵀ, (Q₃₈)₁₁); --json keeps sympy."""
+    out = runner.invoke(app, ["derive"]).stdout
+    assert not RAW_CODE.search(out), RAW_CODE.findall(out)
+    assert "−Φ ρ/2 + k_D − λ_M ρ > k_D² ρ/(4 k_P)" in out  # (41)
+    assert "(Q₃₈)₁₁" in out and "dV/dt ≤ 0" in out and "ṡₙ²" in out
+    # the JSON is machine-readable: sympy strings under the same keys
+    assert doc["conditions"]["41"]["derived"] == "-Phi*rho/2 + k_D - lambda_M*rho > k_D**2*rho/(4*k_P)"
+    assert "Vdot" in doc["conditions"]["41"]["origin"]
 
 
 def test_latex():

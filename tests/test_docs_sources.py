@@ -81,3 +81,28 @@ def test_problem_tables_are_the_problem_dataclass_fields() -> None:
 )
 def test_type_text(tp: object, text: str) -> None:
     assert lyapforce_docs._type_text(tp) == text
+
+
+#: The derivation's plain-text code, which the theory page must show in the reports' notation.
+RAW_DERIVATION_CODE = re.compile(r"\*\*|\bVdot\b|sdot|\^T\b|Q38\[|\w\*\w")
+
+
+def test_theory_page_text_is_prose_not_derivation_code() -> None:
+    """Errata notes, assumptions, origins and identity statements go through format.prose."""
+    from lyapforce._forms import derivation_report
+    from lyapforce.format import prose
+
+    report = derivation_report()
+    text = lyapforce_docs.derivation_text(report)
+    assert not RAW_DERIVATION_CODE.search(text), RAW_DERIVATION_CODE.findall(text)
+    doc = report["document"]
+    # the source does hold the code (so the check above can fail) and each row is its prose
+    raw = "\n".join(c["note"] + c["assumption"] for c in doc["equations"])
+    assert RAW_DERIVATION_CODE.search(raw)
+    notes = {r["eq"]: r["note"] for r in lyapforce_docs.errata_rows(report)}
+    assert notes["(12)"] == prose(next(c["note"] for c in doc["equations"] if c["eq"] == "12"))
+    assert "k k_I k_P²" in notes["(12)"]  # was ``determinant k*k_I*k_P**2``
+    origins = {r["eq"]: r["origin"] for r in lyapforce_docs.condition_rows(report)}
+    assert "dV/dt ≤ 0" in origins["(41)"]
+    statements = " ".join(r["statement"] for r in lyapforce_docs.identity_rows(report))
+    assert "(Q₃₈)₁₁" in statements

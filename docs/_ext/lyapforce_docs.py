@@ -29,6 +29,7 @@ docstrings are parsed, as autodoc parses them.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import inspect
 import re
 import shutil
@@ -37,6 +38,7 @@ import sys
 import tempfile
 import types
 import typing
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -166,10 +168,107 @@ class CommandOutput(Directive):
 
 
 # --------------------------------------------------------------------------- theory
-def _derivation():  # noqa: ANN202 - lyapforce.symbolic.Derivation
-    from lyapforce.symbolic import derive
+@functools.lru_cache(maxsize=1)
+def _derivation_report() -> dict[str, Any]:
+    """The derivation's report, derived in this process (``derive --rebuild``), once per build."""
+    from lyapforce._forms import derivation_report
 
-    return derive()
+    return derivation_report(rebuild=True)
+
+
+def errata_rows(report: Mapping[str, Any]) -> list[dict[str, str]]:
+    """The errata table's rows: printed against derived for every equation the derivation touches.
+
+    Text (``printed``, ``derived`` when a form has no LaTeX, ``note``, ``assumption``) is in the
+    reports' notation (:func:`lyapforce.format.prose`: ``dV/dt``, ``ṡₙ²``, ``nᵀ``), never the
+    derivation's plain-text code; ``printed_latex``/``derived_latex`` are typeset as math.
+
+    Parameters
+    ----------
+    report : mapping
+        :func:`lyapforce._forms.derivation_report` (``document`` and ``latex``).
+
+    Returns
+    -------
+    list of dict
+        Keys ``eq``, ``verdict``, ``printed``, ``derived``, ``printed_latex``,
+        ``derived_latex`` (``""`` when none), ``note``, ``assumption``.
+    """
+    from lyapforce.format import prose
+
+    latex = report["latex"]["equations"]
+    rows = []
+    for c in report["document"]["equations"]:
+        printed_latex, derived_latex = latex.get(c["eq"], ("", ""))
+        rows.append({
+            "eq": f"({c['eq']})", "verdict": "agrees" if c["agrees"] else "differs",
+            "printed": prose(c["printed"]), "derived": prose(c["derived"]),
+            "printed_latex": printed_latex or "", "derived_latex": derived_latex or "",
+            "note": prose(c["note"]), "assumption": prose(c["assumption"]),
+        })
+    return rows
+
+
+def condition_rows(report: Mapping[str, Any]) -> list[dict[str, str]]:
+    """The derived conditions (41)-(43): LaTeX forms, verdict and where each comes from (prose).
+
+    Parameters
+    ----------
+    report : mapping
+        :func:`lyapforce._forms.derivation_report`.
+
+    Returns
+    -------
+    list of dict
+        Keys ``eq``, ``derived_latex``, ``printed_latex``, ``verdict``, ``origin``.
+    """
+    from lyapforce.format import prose
+
+    conds = report["document"]["conditions"]
+    return [
+        {"eq": f"({eq})", "derived_latex": cc["derived_latex"], "printed_latex": cc["printed_latex"],
+         "verdict": "agrees" if cc["agrees"] else "differs", "origin": prose(cc["origin"])}
+        for eq, cc in conds.items() if eq != "rho_window"
+    ]
+
+
+def identity_rows(report: Mapping[str, Any]) -> list[dict[str, str]]:
+    """The identities proven on the way: name, equations, statement (prose), whether it holds.
+
+    Parameters
+    ----------
+    report : mapping
+        :func:`lyapforce._forms.derivation_report`.
+
+    Returns
+    -------
+    list of dict
+        Keys ``name``, ``eqs``, ``statement``, ``holds``.
+    """
+    from lyapforce.format import prose
+
+    return [
+        {"name": p["name"], "eqs": ", ".join(f"({e})" for e in p["eqs"]), "statement": prose(p["statement"]),
+         "holds": "yes" if p["holds"] else f"no: {prose(p['residual'])}"}
+        for p in report["document"]["proofs"]
+    ]
+
+
+def derivation_text(report: Mapping[str, Any]) -> str:
+    """Every piece of text (not math) the theory page shows from the derivation, one per line.
+
+    Parameters
+    ----------
+    report : mapping
+        :func:`lyapforce._forms.derivation_report`.
+
+    Returns
+    -------
+    str
+    """
+    keys = {"printed_latex", "derived_latex"}
+    rows = errata_rows(report) + condition_rows(report) + identity_rows(report)
+    return "\n".join(v for row in rows for k, v in row.items() if k not in keys)
 
 
 class Printed(Directive):
@@ -177,12 +276,13 @@ class Printed(Directive):
 
     def run(self) -> list[nodes.Node]:
         from lyapforce import paper
+        from lyapforce.format import prose
 
         rows = []
         for eq, pe in paper.PRINTED.items():
             if pe.kind not in ("input", "definition", "assumption"):
                 continue
-            note = [_para(pe.ocr)] if pe.ocr else [_para("")]
+            note = [_para(prose(pe.ocr))] if pe.ocr else [_para("")]
             rows.append([f"({eq})", pe.kind, _para(_math(pe.latex)), note])
         return [_table(["eq", "kind", "as printed", "OCR note"], rows, [6, 10, 54, 30])]
 
@@ -191,44 +291,36 @@ class Conditions(Directive):
     """The derived sufficient conditions, their origin, the ρ window and the proven identities."""
 
     def run(self) -> list[nodes.Node]:
-        import sympy as sp
-
-        d = _derivation()
+        report = _derivation_report()
+        tex = report["latex"]
         out: list[nodes.Node] = []
-        rows = []
-        for eq, cc in d.condition_checks.items():
-            rows.append([
-                f"({eq})",
-                _para(_math(sp.latex(cc.derived))),
-                _para(_math(sp.latex(cc.printed))),
-                "agrees" if cc.agrees else "differs",
-                cc.origin,
-            ])
+        rows = [[r["eq"], _para(_math(r["derived_latex"])), _para(_math(r["printed_latex"])), r["verdict"],
+                 r["origin"]] for r in condition_rows(report)]
         out.append(_table(["eq", "derived", "printed", "verdict", "from"], rows, [6, 24, 24, 8, 38]))
-        lo = r",\ ".join(sp.latex(v) for v in d.rho_window.lower.values())
-        hi = r",\ ".join(sp.latex(v) for v in d.rho_window.upper.values())
+        lo = r",\ ".join(tex["rho_lower"].values())
+        hi = r",\ ".join(tex["rho_upper"].values())
         window = rf"\max\left({lo}\right) < \rho < \min\left({hi}\right)"
         out.append(_para("The conditions hold for some ρ exactly when the ρ window is not empty:"))
         out.append(nodes.math_block(window, window, nowrap=False, number=None))
         blocks = (
-            ("Q_{38}", d.blocks["Q38"], "the (ẋ, e) matrix of the bound (38) on V̇"),
-            (r"P_{40,xe}(\beta)", d.blocks["P40_xe"], "block 1 of (40), per eigenvalue β of B"),
-            ("P_{40,s}", d.blocks["P40_s"], "block 2 of (40), without its factor k/2"),
+            ("Q_{38}", tex["blocks"]["Q38"], "the (ẋ, e) matrix of the bound (38) on V̇"),
+            (r"P_{40,xe}(\beta)", tex["blocks"]["P40_xe"], "block 1 of (40), per eigenvalue β of B"),
+            ("P_{40,s}", tex["blocks"]["P40_s"], "block 2 of (40), without its factor k/2"),
         )
         items = nodes.bullet_list()
         for name, mat, what in blocks:
-            latex = f"{name} = {sp.latex(mat)}"
+            latex = f"{name} = {mat}"
             items += nodes.list_item("", _para(_math(latex), f": {what}."))
-        coef = rf"k(\rho k'_F - k_I) = {sp.latex(d.sdot_coefficient)}"
-        items += nodes.list_item("", _para(_math(coef), ": minus the coefficient of ṡ_n² in (36)/(38)."))
+        coef = rf"k(\rho k'_F - k_I) = {tex['sdot_coefficient']}"
+        items += nodes.list_item("", _para(_math(coef), ": minus the coefficient of ṡₙ² in (36)/(38)."))
         out += [_para("The 2×2 blocks the conditions are Schur complements of:"), items]
-        n_ok = sum(p.holds for p in d.proofs)
+        identities = identity_rows(report)
+        n_ok = sum(r["holds"] == "yes" for r in identities)
         out.append(_para(
             f"Identities proven on the way, each by reducing a residual to exactly zero "
-            f"({n_ok} of {len(d.proofs)} hold):"
+            f"({n_ok} of {len(identities)} hold):"
         ))
-        prow = [[p.name, ", ".join(f"({e})" for e in p.eqs), p.statement, "yes" if p.holds else f"no: {p.residual}"]
-                for p in d.proofs]
+        prow = [[_para(_lit(r["name"])), r["eqs"], r["statement"], r["holds"]] for r in identities]
         out.append(_table(["identity", "equations", "statement", "holds"], prow, [16, 14, 60, 10]))
         return out
 
@@ -237,18 +329,18 @@ class Errata(Directive):
     """Printed against derived, for every equation the derivation touches."""
 
     def run(self) -> list[nodes.Node]:
-        d = _derivation()
         rows = []
-        for c in d.equations:
-            printed = _para(_math(c.printed_latex)) if c.printed_latex else _para(c.printed)
-            derived = _para(_math(c.derived_latex)) if c.derived_latex else _para(c.derived)
-            note = [_para(c.note)]
-            if c.assumption:
-                note.append(_para(nodes.emphasis("assumes: ", "assumes: "), c.assumption))
-            rows.append([f"({c.eq})", "agrees" if c.agrees else "differs", printed, derived, note])
+        table_rows = errata_rows(_derivation_report())
+        for r in table_rows:
+            printed = _para(_math(r["printed_latex"])) if r["printed_latex"] else _para(r["printed"])
+            derived = _para(_math(r["derived_latex"])) if r["derived_latex"] else _para(r["derived"])
+            note = [_para(r["note"])]
+            if r["assumption"]:
+                note.append(_para(nodes.emphasis("assumes: ", "assumes: "), r["assumption"]))
+            rows.append([r["eq"], r["verdict"], printed, derived, note])
         table = _table(["eq", "verdict", "printed", "derived", "note"], rows, [6, 8, 26, 26, 34])
-        differs = [f"({c.eq})" for c in d.equations if not c.agrees]
-        summary = _para(f"{len(d.equations)} equations compared; differing from the print: "
+        differs = [r["eq"] for r in table_rows if r["verdict"] == "differs"]
+        summary = _para(f"{len(table_rows)} equations compared; differing from the print: "
                         f"{', '.join(differs) or 'none'}.")
         return [summary, table]
 

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import typer
 
+from ..format import prose
 from ._common import emit_json, fail, guarded
 
 if TYPE_CHECKING:  # sympy is imported only when the derivation runs in this process
@@ -44,7 +45,11 @@ def _origin_text(doc: Mapping[str, Any]) -> str:
 
 
 def render_text(d: Derivation | Mapping[str, Any], *, width: int = 160) -> str:
-    """Summary and errata table as text (rich, no colour).
+    """Summary and errata table as text (rich, no colour), in the reports' notation.
+
+    The derivation's plain-text forms (sympy strings such as ``k_D**2*rho/(4*k_P)``, notes
+    with ``Vdot``, ``n^T``) are written with Unicode symbols by :func:`lyapforce.format.prose`,
+    as the reports write them; ``--json`` keeps the sympy strings.
 
     Parameters
     ----------
@@ -66,27 +71,28 @@ def render_text(d: Derivation | Mapping[str, Any], *, width: int = 160) -> str:
     n_ok = sum(p["holds"] for p in doc["proofs"])
     con.print(
         "Symbolic rebuild of Chiaverini & Siciliano's proof from (2), (6)/(8) and (16) alone: "
-        "general symmetric B(x), its Christoffel C, a general unit normal n (n^T n = 1 by reduction)."
+        "general symmetric B(x), its Christoffel C, a general unit normal n (nᵀn = 1 by reduction)."
     )
     con.print(f"identities proven (residual reduced to 0): {n_ok}/{len(doc['proofs'])}; {_origin_text(doc)}")
     con.print("")
-    con.print("derived sufficient conditions (Schur complements of the 2x2 blocks of (38) and (40)):")
+    con.print("derived sufficient conditions (Schur complements of the 2×2 blocks of (38) and (40)):")
     conds = doc["conditions"]
     for eq in (k for k in conds if k != "rho_window"):
         cc = conds[eq]
-        verdict = "agrees with print" if cc["agrees"] else f"DIFFERS from print: {cc['printed']}"
-        con.print(f"  ({eq}) {cc['derived']}   [{verdict}]")
-        con.print(f"        from {cc['origin']}")
-    con.print(f"  rho window: {conds['rho_window']['text']}")
-    con.print(f"  sdot_n^2 coefficient in (36)/(38): {doc['sdot_coefficient']}")
+        verdict = "agrees with print" if cc["agrees"] else f"DIFFERS from print: {prose(cc['printed'])}"
+        con.print(f"  ({eq}) {prose(cc['derived'])}   [{verdict}]")
+        con.print(f"        from {prose(cc['origin'])}")
+    con.print(f"  ρ window: {prose(conds['rho_window']['text'])}")
+    con.print(f"  ṡₙ² coefficient in (36)/(38): {prose(doc['sdot_coefficient'])}")
     con.print("")
     table = Table(title="errata: printed vs derived, eqs. (12)-(43)", show_lines=True)
     for col, kw in (("eq", {"no_wrap": True}), ("verdict", {"no_wrap": True}), ("printed", {"ratio": 3}),
                     ("derived", {"ratio": 3}), ("note / assumption", {"ratio": 4})):
         table.add_column(col, **kw)
     for c in doc["equations"]:
-        note = c["note"] + (f"\nassumes: {c['assumption']}" if c["assumption"] else "")
-        table.add_row(f"({c['eq']})", "agrees" if c["agrees"] else "DIFFERS", c["printed"], c["derived"], note)
+        note = prose(c["note"]) + (f"\nassumes: {prose(c['assumption'])}" if c["assumption"] else "")
+        table.add_row(f"({c['eq']})", "agrees" if c["agrees"] else "DIFFERS", prose(c["printed"]),
+                      prose(c["derived"]), note)
     con.print(table)
     differs = [c["eq"] for c in doc["equations"] if not c["agrees"]]
     con.print(f"differing from the print: {', '.join(f'({e})' for e in differs) or 'none'}")
