@@ -44,6 +44,7 @@ from . import tolerances as tol
 from ._forkmap import fork_map, fork_workers
 from ._progress import SILENT, progress_bar
 from .errors import RobotModelError, SingularWorkspaceError, SpecError, UnreachableWorkspaceError
+from .format import fmt_vec
 from .robots import SINGLE_BRANCH, WORST_BRANCH, PointRobot, Robot, load_robot
 from .spec import PlantBounds, Problem, RobotSpec, Workspace
 from .status import BoundsKind
@@ -236,7 +237,9 @@ def _at(e: Extremum | None) -> str:
 
 
 def _fmt(v: Vec3) -> str:
-    return "(" + ", ".join(f"{c:.4g}" for c in v) + ")"
+    # the one vector formatter: a coordinate that is 0 up to rounding (5.967e-16 m beside
+    # 0.3 m, format.ZERO_RTOL of the largest) prints as 0
+    return fmt_vec(v, 4, plain=True)
 
 
 # --------------------------------------------------------------------------- φ(x)
@@ -339,7 +342,7 @@ class _Evaluator:
         U, s, Vt = np.linalg.svd(J)
         if s[-1] < tol.SIGMA_MIN_J_THRESHOLD:
             raise SingularWorkspaceError(
-                f"{self.robot.name} is near a singularity in the workspace: sigma_min(J) = {s[-1]:.4g} m/rad "
+                f"{self.robot.name} is near a singularity in the workspace: σ_min(J) = {s[-1]:.4g} m/rad "
                 f"< threshold {tol.SIGMA_MIN_J_THRESHOLD:g} at x = {_fmt(tuple(x))} m, q = {_fmt(tuple(q))} "
                 f"(branch {self.branch}); B(x) grows without bound there. Shrink the box or move it "
                 "away from that point" + (", or name another --branch." if self.ws.branch == WORST_BRANCH else ".")

@@ -20,7 +20,7 @@ import re
 from collections.abc import Sequence
 from typing import Any
 
-__all__ = ["fmt", "fmt_vec", "fmt_interval", "gain_flags_text", "sampled_verdict_text", "linearized_verdict_text", "guaranteed_region_text", "sensor_text", "prose", "MINUS",
+__all__ = ["fmt", "fmt_below", "fmt_vec", "fmt_interval", "gain_flags_text", "sampled_verdict_text", "linearized_verdict_text", "guaranteed_region_text", "sensor_text", "prose", "MINUS",
            "ZERO_RTOL"]
 
 #: The typographic minus sign (U+2212); a hyphen is not a minus.
@@ -91,6 +91,37 @@ def fmt(
         mant = mant.rstrip("0").rstrip(".") if "." in mant else mant
         text = f"{mant} × 10{str(int(exp_s)).translate(_SUPERSCRIPT)}"
     return ((MINUS + text) if v < 0 else text) + tail
+
+
+def fmt_below(
+    value: float | None, tolerance: float, sig: int = 4, *, unit: str = "", plain: bool = False
+) -> str:
+    """Format a number that is 0 for the reader when at most ``tolerance`` in magnitude, saying so.
+
+    ``8.8e-13`` m of final error beside a tolerance of ``1e-9`` m prints as ``0 (below 1e-09 m)``:
+    the value is integrator or rounding noise (:data:`lyapforce.tolerances.DISPLAY_LENGTH_ATOL`),
+    and the reader sees the tolerance that made it 0.
+
+    Parameters
+    ----------
+    value : float or None
+        The number (None or NaN: an em dash).
+    tolerance : float
+        Magnitudes at most this (> 0) print as ``0 (below TOLERANCE UNIT)``.
+    sig : int
+        Significant digits.
+    unit : str
+        The unit.
+    plain : bool
+        The command line's style (see :func:`fmt`).
+
+    Returns
+    -------
+    str
+    """
+    if value is not None and math.isfinite(float(value)) and 0.0 < abs(float(value)) <= tolerance:
+        return f"0 (below {fmt(tolerance, 2, unit=unit, plain=plain)})"
+    return fmt(value, sig, unit=unit, plain=plain)
 
 
 def fmt_vec(

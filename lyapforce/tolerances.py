@@ -101,6 +101,17 @@ DIVERGENCE_DISTANCE = 0.5
 #: ... or when the operational point moves faster than this, m/s.
 DIVERGENCE_SPEED = 10.0
 
+# --- printing (lyapforce.format) --------------------------------------------------------
+#: Lengths (m) at most this print as 0 in the command line's text, with the tolerance said
+#: ("0 (below 1e-09 m)"): an arm-sized problem (workspace 0.1-1 m) that reaches its
+#: equilibrium does so to 1e-13-1e-11 m with RK4 at 1 kHz, which is integrator and rounding
+#: noise, not an error. ``--json`` keeps the computed value.
+DISPLAY_LENGTH_ATOL = 1e-9
+
+#: Forces (N) at most this print as 0 in the command line's text, as for lengths: with
+#: k <= 1e6 N/m, a rounding-level position error of 1e-15 m is 1e-9 N.
+DISPLAY_FORCE_ATOL = 1e-9
+
 # --- robots (lyapforce.robots) -------------------------------------------------------------
 #: Position residual (m) at which the inverse kinematics counts as converged.
 IK_POSITION_ATOL = 1e-11

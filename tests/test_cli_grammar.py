@@ -128,6 +128,49 @@ def test_tune_prints_the_reports_sampled_data_sentence():
     assert f"sample period: {fmtmod.sampled_verdict_text(run.sampled, plain=True)}" in render_tune(run)
 
 
+# --- values below a stated tolerance print as 0 ---------------------------------------------------
+
+@pytest.mark.parametrize("plain", [True, False])
+def test_a_value_at_most_its_tolerance_prints_as_zero_and_says_so_on_both_sides(plain):
+    tol = tol_mod.DISPLAY_LENGTH_ATOL
+    below, above = 0.9 * tol, 1.1 * tol
+    zero = fmtmod.fmt_below(below, tol, unit="m", plain=plain)
+    assert zero.startswith("0 (below ") and zero.endswith(" m)")
+    assert zero == f"0 (below {fmtmod.fmt(tol, 2, unit='m', plain=plain)})"
+    assert fmtmod.fmt_below(-below, tol, unit="m", plain=plain) == zero
+    assert fmtmod.fmt_below(above, tol, unit="m", plain=plain) == fmtmod.fmt(above, 4, unit="m", plain=plain)
+    assert fmtmod.fmt_below(0.0, tol, unit="m", plain=plain) == "0 m"  # an exact zero needs no tolerance
+    assert fmtmod.fmt_below(None, tol, unit="m", plain=plain) == "—"
+
+
+def test_bounds_prints_a_rounding_level_coordinate_as_zero():
+    """``x = (0.3, 5.967e-16, 0.1395)`` (the issue's case) prints through format.fmt_vec."""
+    from lyapforce.bounds import Extremum, _at
+
+    e = Extremum(value=3.8, x=(0.3, 5.967e-16, 0.1395), q=(-2.449, 1e-17, 2.278))
+    text = _at(e)
+    assert "x = (0.3, 0, 0.1395) m" in text and "e-16" not in text and "e-17" not in text
+    # a coordinate well above the relative tolerance is kept
+    assert "x = (0.3, 0.001, 0.1395) m" in _at(Extremum(value=3.8, x=(0.3, 0.001, 0.1395), q=(0.0, 0.0, 0.0)))
+
+
+@pytest.mark.parametrize("command", ["simulate", "campaign"])
+def test_simulate_and_campaign_print_integrator_noise_as_zero_with_its_tolerance(command):
+    """The point model settles to ~1e-13 m: the text says 0 (below 1e-09 m); --json keeps the value."""
+    extra = ["--runs", "2", "--workers", "0"] if command == "campaign" else []
+    args = [command, POINT, "-q", "--duration", "2", *extra]
+    text = runner.invoke(app, args)
+    assert text.exit_code == 0, text.output
+    doc = json.loads(runner.invoke(app, [*args, "--json"]).stdout)
+    key = "final_tangential_error" if command == "simulate" else "worst_final_tangential_error"
+    raw = doc["metrics"][key] if command == "simulate" else doc["summary"][key]
+    assert 0 < raw <= tol_mod.DISPLAY_LENGTH_ATOL  # the case: a nonzero value at rounding level
+    label = "final tangential error" if command == "simulate" else "worst tangential error"
+    line = next(ln for ln in text.stdout.splitlines() if ln.startswith(label))
+    assert line.split(None, 3)[-1].strip() == f"0 (below {fmtmod.fmt(tol_mod.DISPLAY_LENGTH_ATOL, 2, unit='m', plain=True)})"
+    assert not re.search(r"\de-1[0-9]", text.stdout), text.stdout
+
+
 # --- one grammar ---------------------------------------------------------------------------------
 
 def test_every_analysis_command_takes_problem_and_the_same_overrides():

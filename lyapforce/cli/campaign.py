@@ -27,7 +27,7 @@ from ._common import (
     rows_text,
     stage,
 )
-from .simulate import resolve_gains, simulated_problem
+from .simulate import force_text, length_text, resolve_gains, simulated_problem
 
 __all__ = ["register", "campaign_command", "print_campaign"]
 
@@ -52,13 +52,13 @@ def print_campaign(result: Any, choice: Any) -> None:
                    f"{result.uncertainty.start_offset_range}"),
         ("success rate", f"{100 * s.success_rate:.1f}% ({s.successes}/{s.runs}); diverged {s.diverged}, errors {s.errors}"),
         ("criteria", s.criteria),
-        ("worst final force error", num(s.worst_final_force_error, "N", 4)),
-        ("worst distance to x∞ (12)", num(s.worst_distance_to_equilibrium, "m", 4)),
-        ("worst tangential error", num(s.worst_final_tangential_error, "m", 4)),
+        ("worst final force error", force_text(s.worst_final_force_error)),
+        ("worst distance to x∞ (12)", length_text(s.worst_distance_to_equilibrium)),
+        ("worst tangential error", length_text(s.worst_final_tangential_error)),
         ("worst force overshoot", num(s.worst_force_overshoot, "N", 4)),
         ("worst settling time", num(s.worst_settling_time, "s", 4) + (f" ({s.unsettled} never settled)" if s.unsettled else "")),
         ("most contact losses", str(s.max_contact_losses)),
-        ("deepest penetration", num(s.worst_max_penetration, "m", 4)),
+        ("deepest penetration", length_text(s.worst_max_penetration)),
         ("wall time", num(result.wall_time, "s", 4)),
     ]
     typer.echo(rows_text(rows))

@@ -14,8 +14,9 @@ from typing import Annotated, Any
 
 import typer
 
-from ..format import fmt_vec
+from ..format import fmt_below, fmt_vec
 from ..spec import Gains, Problem
+from ..tolerances import DISPLAY_FORCE_ATOL, DISPLAY_LENGTH_ATOL
 from ..workflow import GAIN_NAMES, Design, design
 from ._common import (
     ContactThresholdOpt,
@@ -140,6 +141,16 @@ V_NOT_EVALUATED = (
 )
 
 
+def length_text(value: float | None) -> str:
+    """A length in m; at most DISPLAY_LENGTH_ATOL (integrator noise) it prints as 0, saying so."""
+    return fmt_below(value, DISPLAY_LENGTH_ATOL, 4, unit="m", plain=True)
+
+
+def force_text(value: float | None) -> str:
+    """A force in N; at most DISPLAY_FORCE_ATOL it prints as 0, saying so."""
+    return fmt_below(value, DISPLAY_FORCE_ATOL, 4, unit="N", plain=True)
+
+
 def _vec(v: Any) -> str:
     return fmt_vec(v, 6, plain=True, brackets="[]")
 
@@ -167,13 +178,13 @@ def print_summary(summary: Any, choice: Any) -> None:
         ]),
     ]
     rows = [
-        ("final force error", num(m.final_force_error, "N", 4)),
-        ("final tangential error", num(m.final_tangential_error, "m", 4)),
-        ("distance to x∞ (12)", num(m.distance_to_equilibrium, "m", 4)),
+        ("final force error", force_text(m.final_force_error)),
+        ("final tangential error", length_text(m.final_tangential_error)),
+        ("distance to x∞ (12)", length_text(m.distance_to_equilibrium)),
         ("force overshoot", num(m.force_overshoot, "N", 4)),
         ("settling time", num(m.settling_time, "s", 4)),
         ("contact losses", num(m.contact_losses)),
-        ("largest penetration", num(m.max_penetration, "m", 4)),
+        ("largest penetration", length_text(m.max_penetration)),
         ("V (29) non-increasing", num(m.v_nonincreasing) if m.v_nonincreasing is not None else V_NOT_EVALUATED),
         ("converged", num(m.converged)),
         ("diverged", f"yes, at t = {m.divergence_time:.4g} s: {m.divergence_reason}" if m.diverged else "no"),
