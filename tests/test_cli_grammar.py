@@ -274,7 +274,68 @@ def test_envelope_and_simulate_share_the_gain_and_controller_flags():
              for name in ("envelope", "simulate", "check")}
     assert set(helps["envelope"]) == shared and helps["envelope"] == helps["simulate"]
     assert all(helps["envelope"][o] == helps["check"][o] for o in GAIN_FLAGS | {"--quiet"})
-    assert not BOUND_FLAGS & {o for p in cmds["envelope"].params for o in p.opts}
+
+
+def test_envelope_takes_the_bound_and_stiffness_flags_of_check_and_tune():
+    """One grammar: envelope --lambda-max/--phi/--k-min/--k-max as check and tune (same help)."""
+    cmds = _commands()
+    helps = {name: {o: p.help for p in cmds[name].params for o in p.opts if o in BOUND_FLAGS}
+             for name in ("envelope", "check", "tune")}
+    assert set(helps["envelope"]) == BOUND_FLAGS
+    assert helps["envelope"] == helps["check"] == helps["tune"]
+    args = ["envelope", POINT, "--lambda-max", "5", "--phi", "3", "--k-min", "2e4", "--k-max", "3e4",
+            "--no-confirm", "-q", "--json"]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert doc["lambda_max"] == 5.0 and doc["stiffness_range"] == [2e4, 3e4]  # the problem says 6, [1e4, 4e4]
+    bad = runner.invoke(app, ["envelope", POINT, "--lambda-max", "-1", "-q"])
+    assert bad.exit_code == 2 and "lambda_max" in bad.output and "Traceback" not in bad.output
+
+
+def test_bounds_reads_robot_and_workspace_from_a_problem_file_and_flags_override(tmp_path):
+    """``bounds PROBLEM`` bounds the problem's [robot] over its [workspace]; flags win."""
+    path = tmp_path / "robot.toml"
+    path.write_text(ROBOT_POINT.replace("[workspace]", '[workspace]\ne_max = 0.02\nbranch = "single"'))
+    res = runner.invoke(app, ["bounds", str(path), "--json", "-q"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert doc["robot"] == "point"
+    assert doc["workspace"]["lower"] == [-0.1, -0.1, -0.1] and doc["workspace"]["upper"] == [0.1, 0.1, 0.1]
+    assert doc["workspace"]["e_max"] == 0.02 and doc["workspace"]["branch"] == "single"
+    # the same box without the file needs the flags
+    flags = ["--robot", "point", "--workspace", "-0.1:0.1,-0.1:0.1,-0.1:0.1", "--e-max", "0.02"]
+    same = json.loads(runner.invoke(app, ["bounds", *flags, "--json", "-q"]).stdout)
+    assert same["lambda_max"] == doc["lambda_max"] and same["phi"] == doc["phi"]
+    # flags override the file
+    res = runner.invoke(app, ["bounds", str(path), "--workspace", "0:0.05,0:0.05,0:0.05", "--e-max", "0.01",
+                              "--json", "-q"])
+    doc = json.loads(res.stdout)
+    assert doc["workspace"]["upper"] == [0.05, 0.05, 0.05] and doc["workspace"]["e_max"] == 0.01
+
+
+def test_bounds_of_a_problem_with_method_proven_proves(tmp_path, monkeypatch):
+    from lyapforce.cli import bounds as bounds_cli
+
+    seen = {}
+    monkeypatch.setattr(bounds_cli, "_prove", lambda model, ws, *a: seen.update(robot=model.name, ws=ws))
+    path = tmp_path / "robot.toml"
+    path.write_text(ROBOT_POINT.replace("[workspace]", '[workspace]\nmethod = "proven"'))
+    res = runner.invoke(app, ["bounds", str(path), "-q"])
+    assert res.exit_code == 0, res.output
+    assert seen["robot"] == "point" and seen["ws"].upper == (0.1, 0.1, 0.1)
+    path.write_text(ROBOT_POINT)  # sampled (the default method): no proof
+    seen.clear()
+    assert runner.invoke(app, ["bounds", str(path), "-q"]).exit_code == 0 and not seen
+
+
+def test_bounds_refuses_a_problem_without_a_robot_and_says_what_to_do():
+    res = runner.invoke(app, ["bounds", POINT])
+    assert res.exit_code == 2 and "Traceback" not in res.output
+    assert "no [robot] table" in res.output and "--robot" in res.output
+    res = runner.invoke(app, ["bounds", POINT, "--robot", "point", "--workspace", "-0.1:0.1,-0.1:0.1,-0.1:0.1",
+                              "-q"])
+    assert res.exit_code == 0, res.output
 
 
 def test_override_flags_gives_the_command_one_overrides_value():

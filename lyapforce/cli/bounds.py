@@ -2,7 +2,9 @@
 
 A thin layer over :func:`lyapforce.bounds.compute_bounds`: it parses the flags into a
 :class:`~lyapforce.spec.RobotSpec` and a :class:`~lyapforce.spec.Workspace`, runs the search
-and prints the result (or its JSON). Defaults come from the built-in default problem.
+and prints the result (or its JSON). The optional PROBLEM file, as in the analysis commands,
+gives the robot and the workspace (box, e_max, branch and method: ``method = "proven"`` proves);
+the flags override them. Without it, defaults come from the built-in default problem.
 
 ``--branch`` (default ``worst``) picks the inverse-kinematics branch, defined geometrically
 in :mod:`lyapforce.robots` (:data:`BRANCH_HELP`): ``worst`` bounds every branch that reaches
@@ -34,7 +36,7 @@ from ..bounds import DEFAULT_SAMPLES, compute_bounds
 from ..errors import ProofBudgetError, SingularWorkspaceError, SpecError
 from ..limits import check_samples
 from ..robots import ARM_BRANCHES, SUGGESTED_WORKSPACES, WORST_BRANCH, Robot, load_robot
-from ..spec import RobotSpec, Workspace, default_problem, to_dict, validate_branch
+from ..spec import RobotSpec, Workspace, default_problem, load_problem, to_dict, validate_branch
 from ._common import emit_json, fail, guarded
 
 __all__ = [
@@ -126,8 +128,13 @@ def parse_floats(option: str, text: str | None) -> tuple[float, ...]:
 
 @guarded
 def bounds_command(
+    problem: Path | None = typer.Argument(  # noqa: B008 - typer idiom
+        None, help="TOML problem file whose [robot] and [workspace] (box, e_max, branch, method) are "
+        "bounded; the flags override them. Without it: the built-in default problem's robot and box.",
+        show_default=False,
+    ),
     robot: str | None = typer.Option(
-        None, "--robot", help="Built-in model: ur5, panda, puma560 or point (default: the default problem's)."
+        None, "--robot", help="Built-in model: ur5, panda, puma560 or point (default: the problem's)."
     ),
     urdf: Path | None = typer.Option(  # noqa: B008 - typer idiom
         None, "--urdf", help="A URDF file instead of a built-in (needs --frame, --lock)."
@@ -135,7 +142,9 @@ def bounds_command(
     frame: str | None = typer.Option(None, "--frame", help="Operational frame (overrides a built-in's)."),
     lock: str | None = typer.Option(None, "--lock", help="Joints to lock, comma-separated: J1,J2,..."),
     lock_values: str | None = typer.Option(None, "--lock-values", help="Values of the locked joints, rad (default 0)."),
-    payload: float = typer.Option(0.0, "--payload", help="Point mass at the operational frame, kg."),
+    payload: float | None = typer.Option(
+        None, "--payload", help="Point mass at the operational frame, kg (default: the problem's robot.payload, else 0)."
+    ),
     workspace: str | None = typer.Option(
         None, "--workspace", help="Box XMIN:XMAX,YMIN:YMAX,ZMIN:ZMAX in the base frame, m (default: the default problem's, or the robot's reachable box)."
     ),
@@ -167,12 +176,18 @@ def bounds_command(
 ) -> None:
     """λ_m, λ_M and Φ of an arm over a workspace box, eqs. (28), (37).
 
-    A sampled estimate by default (exact closed forms for the point model); with --proof,
-    proven bounds beside the sampled ones. By default every IK branch that reaches the box
-    is bounded and the worst case reported. Exit code 3: --proof ran out of budget before
-    the gap target (the best proven bounds so far are printed).
+    A sampled estimate by default (exact closed forms for the point model); with --proof (or
+    workspace.method = "proven" in PROBLEM), proven bounds beside the sampled ones. By default
+    every IK branch that reaches the box is bounded and the worst case reported. Exit code 3:
+    --proof ran out of budget before the gap target (the best proven bounds so far are printed).
     """
     check_samples(samples)
+    prob = None if problem is None else load_problem(problem)
+    if prob is not None and prob.robot is None and robot is None and urdf is None:
+        fail(f"{str(problem)!r} gives its bounds as numbers ([bounds]) and has no [robot] table to bound; "
+             "add [robot] and [workspace] tables, or name a model with --robot or --urdf.")
+    if prob is not None and prob.workspace is not None and prob.workspace.method == "proven":
+        proof = True  # workspace.method = "proven": the problem asks for proven bounds
     if proof and safety_factor != 1.0:
         fail("--safety-factor is a margin for a sampled estimate; proven bounds need none (drop it or --proof).")
     budget = {k: v for k, v in (("tol", tol), ("time_limit", time_limit), ("max_boxes", max_boxes))
@@ -191,7 +206,7 @@ def bounds_command(
     if urdf is not None:
         if not frame:
             fail("--urdf needs --frame F (the operational frame).")
-        if workspace is None:
+        if workspace is None and (prob is None or prob.workspace is None):
             fail(
                 "--urdf needs --workspace XMIN:XMAX,YMIN:YMAX,ZMIN:ZMAX (m, in the arm's base frame): "
                 "the default problem's box belongs to the UR5 and says nothing about another arm."
@@ -202,7 +217,19 @@ def bounds_command(
             frame=frame,
             lock=parse_names(lock),
             lock_values=parse_floats("--lock-values", lock_values),
-            payload=payload,
+            payload=0.0 if payload is None else payload,
+        )
+    elif robot is None and prob is not None and prob.robot is not None:
+        # the problem's robot, with the flags given put in place of its own values
+        base = prob.robot
+        spec = RobotSpec(
+            name=base.name,
+            urdf=base.urdf,
+            frame=base.frame if frame is None else frame,
+            lock=base.lock if lock is None else parse_names(lock),
+            lock_values=base.lock_values if lock_values is None and lock is None
+            else parse_floats("--lock-values", lock_values),
+            payload=base.payload if payload is None else payload,
         )
     else:
         name = (robot or (default.robot.name if default.robot else "ur5")).lower()
@@ -211,10 +238,12 @@ def bounds_command(
             frame=frame,
             lock=parse_names(lock),
             lock_values=parse_floats("--lock-values", lock_values),
-            payload=payload,
+            payload=0.0 if payload is None else payload,
         )
-    dws = default.workspace or Workspace()
-    suggested = workspace is None and spec.name in SUGGESTED_WORKSPACES
+    own_box = prob is not None and prob.workspace is not None
+    # a problem's own box is its workspace; the built-in default's box fits only the UR5
+    dws = prob.workspace if own_box else (default.workspace or Workspace())  # type: ignore[union-attr]
+    suggested = workspace is None and not own_box and spec.name in SUGGESTED_WORKSPACES
     if workspace is not None:
         lower, upper = parse_workspace(workspace)
     elif suggested:

@@ -40,10 +40,10 @@ def _limit(value: float | None, unit: str, none: str) -> str:
 
 
 @guarded
-@override_flags(bounds=False)
+@override_flags()
 def envelope_command(
     problem: ProblemArg = None,
-    flags: Overrides = Overrides(),  # noqa: B008 - the gain flags (override_flags)
+    flags: Overrides = Overrides(),  # noqa: B008 - the gain, bound and stiffness flags (override_flags)
     integral: IntegralOpt = None,
     integral_limit: IntegralLimitOpt = None,
     contact_threshold: ContactThresholdOpt = None,
@@ -56,7 +56,10 @@ def envelope_command(
     ] = None,
     quiet: QuietFlag = False,
 ) -> None:
-    """Stiffness and approach-speed limits of the gains with the problem's loop."""
+    """Stiffness and approach-speed limits of the gains with the problem's loop.
+
+    Gains, bounds and stiffness range: the flags, else the problem's, as in check and tune.
+    """
     from ..envelope import envelope
 
     output_path(plot, "--plot", (".png", ".svg"))
