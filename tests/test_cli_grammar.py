@@ -513,3 +513,17 @@ def test_checks_repair_command_names_the_problem_and_runs():
     fixed = runner.invoke(app, [*words[1:], "--json"])
     assert fixed.exit_code == 0, fixed.output
     assert json.loads(fixed.stdout)["certified"] is True
+
+
+@pytest.mark.parametrize("command", ["check", "repair"])
+def test_check_and_repair_help_says_what_happens_without_a_problem(command):
+    """They judge given gains: without PROBLEM they need the bound flags, not the built-in default."""
+    res = runner.invoke(app, [command, "--help"], terminal_width=200)
+    assert res.exit_code == 0
+    text = " ".join(res.output.split())
+    assert "built-in default (UR5 on a table) when omitted" not in text
+    assert "Without it no problem is assumed: give the four gains and both --lambda-max and --phi." in text
+    assert "Without PROBLEM the built-in default problem is not used" in text
+    # and that is what they do
+    res = runner.invoke(app, [command, *GAINS])
+    assert res.exit_code == 2 and "both --lambda-max and --phi" in res.output

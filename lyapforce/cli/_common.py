@@ -31,7 +31,7 @@ from ..spec import Gains, PlantBounds, Problem, default_problem, load_problem, t
 
 __all__ = [
     "guarded", "emit_json", "fail", "load_problem_arg", "output_path", "USAGE_ERROR", "INTERRUPTED",
-    "BROKEN_PIPE", "num", "ProblemArg", "KpOpt", "KdOpt", "KfOpt", "KiOpt", "LambdaMaxOpt", "PhiOpt",
+    "BROKEN_PIPE", "num", "ProblemArg", "GivenGainsProblemArg", "KpOpt", "KdOpt", "KfOpt", "KiOpt", "LambdaMaxOpt", "PhiOpt",
     "LambdaMinOpt", "KMinOpt", "KMaxOpt", "JsonFlag", "QuietFlag", "IntegralOpt", "IntegralLimitOpt",
     "ContactThresholdOpt", "INTEGRAL_HELP", "Overrides", "override_flags", "design_json", "stage", "gains_text", "design_gains_text", "rows_text", "solver_lines",
     "bounds_text", "rho_window_text", "robustness_rho", "robustness_text", "GAIN_TEXT",
@@ -257,6 +257,16 @@ ProblemArg = Annotated[
     Path | None,
     typer.Argument(
         help="TOML problem file; the built-in default (UR5 on a table) when omitted.", show_default=False,
+    ),
+]
+#: The problem file of check and repair, which judge given gains: without it they use no problem
+#: (not the built-in default), so the flags must give the gains and the bounds.
+GivenGainsProblemArg = Annotated[
+    Path | None,
+    typer.Argument(
+        help="TOML problem file (gains, bounds or robot, stiffness range, limits). Without it no "
+        "problem is assumed: give the four gains and both --lambda-max and --phi.",
+        show_default=False,
     ),
 ]
 KpOpt = Annotated[float | None, typer.Option("--kp", help="Position gain k_P, N/m (overrides the problem's gains).")]

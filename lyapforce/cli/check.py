@@ -18,9 +18,9 @@ from ..spec import positive_number, to_dict
 from ..status import LINEAR_SEARCH_ANY_SPD, BoundsKind, theorem_scope
 from ..workflow import problem_bounds
 from ._common import (
+    GivenGainsProblemArg,
     JsonFlag,
     Overrides,
-    ProblemArg,
     QuietFlag,
     bounds_text,
     emit_json,
@@ -213,7 +213,7 @@ def check_json(res: CheckResult) -> dict:
 @guarded
 @override_flags()
 def check_command(
-    problem: ProblemArg = None,
+    problem: GivenGainsProblemArg = None,
     flags: Overrides = Overrides(),  # noqa: B008 - the override flags (override_flags)
     rho: Annotated[float | None, typer.Option("--rho", help="Use this ρ (1/s) instead of the rule.")] = None,
     as_json: JsonFlag = False,
@@ -223,7 +223,8 @@ def check_command(
 
     Gains: the flags, else the problem's [gains]. Bounds: --lambda-max/--phi, else the
     problem's [bounds] or those computed from its robot and workspace. Stiffness range:
-    --k-min/--k-max, else a given problem file's.
+    --k-min/--k-max, else a given problem file's. Without PROBLEM the built-in default problem
+    is not used: the flags must give the gains and both --lambda-max and --phi.
 
     Exit code: 0 when the gains are certified, 1 when they are valid input but not certified,
     2 on bad input.

@@ -18,9 +18,9 @@ from ..synthesis import REPAIR_DISTANCE, RepairResult, repair
 from ..workflow import problem_bounds
 from ._common import (
     GAIN_TEXT,
+    GivenGainsProblemArg,
     JsonFlag,
     Overrides,
-    ProblemArg,
     QuietFlag,
     emit_json,
     guarded,
@@ -76,7 +76,7 @@ def render_repair(res: RepairResult) -> str:
 @guarded
 @override_flags()
 def repair_command(
-    problem: ProblemArg = None,
+    problem: GivenGainsProblemArg = None,
     flags: Overrides = Overrides(),  # noqa: B008 - the override flags (override_flags)
     robustness: Annotated[float | None, typer.Option(
         "--robustness",
@@ -90,7 +90,8 @@ def repair_command(
 
     Gains to repair: the flags, else the problem's [gains]. Bounds: --lambda-max/--phi, else
     the problem's [bounds] or those computed from its robot and workspace; the problem's
-    limits and stiffness range are used too.
+    limits and stiffness range are used too. Without PROBLEM the built-in default problem is
+    not used: the flags must give the gains and both --lambda-max and --phi.
     """
     if problem is None:
         bounds, limits, stiffness, table = flags.plant_bounds(), None, flags.stiffness(), None
