@@ -20,7 +20,7 @@ Stages of :func:`run_job`:
    contact scenario, the unplanned-contact scenario, and a small campaign over sampled
    uncertainty (:mod:`lyapforce.simulate`).
 6. **region** — the certified region in the (k_P, k_D) plane at the chosen k_F, k_I.
-7. **beyond** — beyond the paper (issue 7): the exact (Routh–Hurwitz) stable share of that
+7. **beyond** — beyond the paper: the exact (Routh–Hurwitz) stable share of that
    grid that (41)–(43) certify and the linearised verdict of the chosen gains
    (:mod:`lyapforce.linear`); the polytopic Lyapunov SDP and its decay rate
    (:mod:`lyapforce.polytopic`); the guaranteed region of attraction
@@ -236,7 +236,7 @@ class RegionGrid:
 
 @dataclass(frozen=True, eq=False)
 class Beyond:
-    """Beyond the paper (issue 7): the finished modules' own results, each with its scope.
+    """Beyond the paper: the finished modules' own results, each with its scope.
 
     A part that could not be computed is None and says why in ``notes``.
 
@@ -323,7 +323,7 @@ class JobResult:
     region : RegionGrid, optional
         Stage 6.
     beyond : Beyond, optional
-        Stage 7: beyond the paper (issue 7).
+        Stage 7: beyond the paper.
     envelope : Envelope, optional
         Stage 8: the envelope of the gains (:class:`lyapforce.envelope.Envelope`); None when it
         could not be computed (``notes`` says why).
@@ -706,7 +706,7 @@ def _beyond_stage(
     kind: BoundsKind = BoundsKind.GIVEN,
     certified: bool = True,
 ) -> Beyond:
-    """Stage 7: beyond the paper (issue 7), each part from its finished module.
+    """Stage 7: beyond the paper, each part from its finished module.
 
     1. exact against certified on the region's (k_P, k_D) grid
        (:func:`lyapforce.linear.region_comparison`) and the linearised verdict of the gains;

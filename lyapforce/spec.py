@@ -46,6 +46,8 @@ __all__ = [
     "Problem",
     "Kind",
     "FieldInfo",
+    "NumberRange",
+    "field_range",
     "MAGNITUDE_MAX",
     "BOUNDS_METHODS",
     "MAX_FILE_BYTES",
@@ -203,6 +205,129 @@ def unit_vector(field_name: str, value: Any) -> Vec3:
     return tuple(float(v) for v in n / float(np.linalg.norm(n)))  # type: ignore[return-value]
 
 
+# --------------------------------------------------------------------------- ranges
+#: The key of a dataclass field's metadata that holds its :class:`NumberRange`.
+RANGE = "range"
+
+
+@dataclass(frozen=True)
+class NumberRange:
+    """The values a numeric key admits: one statement read by the validator, the schema and the docs.
+
+    Every number is also finite and within ±:data:`MAGNITUDE_MAX`. A field declares its range
+    as metadata (``field(metadata={RANGE: NumberRange(0.0, exclusive=True)})``); its
+    dataclass validates with :meth:`check`, :func:`problem_json_schema` writes
+    :meth:`schema` and the problem-file reference prints :meth:`text`.
+
+    Parameters
+    ----------
+    minimum : float, optional
+        The smallest value (None: only ``-MAGNITUDE_MAX``).
+    exclusive : bool
+        Whether ``minimum`` itself is refused (``> minimum`` instead of ``>= minimum``).
+    maximum : float, optional
+        The largest value, included (None: only ``MAGNITUDE_MAX``).
+    why : str
+        Said in the refusal after the limit (``"1 means no margin"``).
+    """
+
+    minimum: float | None = None
+    exclusive: bool = False
+    maximum: float | None = None
+    why: str = ""
+
+    def text(self, unit: str = "") -> str:
+        """The range for a reader: ``> 0``, ``>= 1``, ``1 to 2`` (with ``unit`` after it).
+
+        Parameters
+        ----------
+        unit : str
+            Appended after the number(s).
+
+        Returns
+        -------
+        str
+        """
+        u = f" {unit}" if unit else ""
+        if self.minimum is not None and self.maximum is not None:
+            if self.exclusive:
+                return f"> {self.minimum:g} and <= {self.maximum:g}{u}"
+            return f"from {self.minimum:g} to {self.maximum:g}{u}"
+        if self.minimum is not None:
+            return f"{'>' if self.exclusive else '>='} {self.minimum:g}{u}"
+        if self.maximum is not None:
+            return f"<= {self.maximum:g}{u}"
+        return ""
+
+    def check(self, field_name: str, value: Any, *, unit: str = "") -> float:
+        """``value`` as a float if it is a finite number in the range, else SpecError.
+
+        Parameters
+        ----------
+        field_name : str
+            The field for the message (``"bounds.lambda_max"``).
+        value : object
+            The value (a bool or text is refused).
+        unit : str
+            Unit for the message.
+
+        Returns
+        -------
+        float
+        """
+        v = _finite(field_name, value)
+        lo, hi = self.minimum, self.maximum
+        if (lo is not None and (v < lo or (self.exclusive and v == lo))) or (hi is not None and v > hi):
+            why = f" ({self.why})" if self.why else ""
+            raise SpecError(field_name, f"must be {self.text(unit)}{why}, got {v!r}.")
+        return v
+
+    def schema(self) -> dict[str, float]:
+        """The JSON Schema keywords of the range (``exclusiveMinimum``, ``minimum``, ``maximum``).
+
+        Returns
+        -------
+        dict
+        """
+        out: dict[str, float] = {}
+        if self.minimum is not None:
+            out["exclusiveMinimum" if self.exclusive else "minimum"] = self.minimum
+        if self.maximum is not None:
+            out["maximum"] = min(self.maximum, MAGNITUDE_MAX)
+        return out
+
+
+def _within(minimum: float | None = None, *, exclusive: bool = False, maximum: float | None = None,
+            why: str = "", **kwargs: Any) -> Any:
+    """A dataclass field whose admitted values are ``NumberRange(minimum, exclusive, maximum, why)``."""
+    return field(metadata={RANGE: NumberRange(minimum, exclusive, maximum, why)}, **kwargs)
+
+
+def field_range(cls: type, name: str) -> NumberRange | None:
+    """The :class:`NumberRange` a spec dataclass declares for one of its fields (None: none).
+
+    Parameters
+    ----------
+    cls : type
+        The dataclass (``PlantBounds``).
+    name : str
+        The field (``"lambda_max"``).
+
+    Returns
+    -------
+    NumberRange or None
+    """
+    f = cls.__dataclass_fields__.get(name)  # type: ignore[attr-defined]
+    return None if f is None else f.metadata.get(RANGE)
+
+
+def _checked(obj: Any, table: str, name: str, *, unit: str = "") -> float:
+    # A field's value validated against the range its metadata declares (the one statement).
+    rng = field_range(type(obj), name)
+    assert rng is not None, f"{type(obj).__name__}.{name} declares no range"
+    return rng.check(f"{table}.{name}", getattr(obj, name), unit=unit)
+
+
 def _set(obj: Any, name: str, value: Any) -> None:
     object.__setattr__(obj, name, value)
 
@@ -226,16 +351,16 @@ class Gains:
         removes the force error.
     """
 
-    kp: float
-    kd: float
-    kf: float
-    ki: float
+    kp: float = _within(0.0, exclusive=True)
+    kd: float = _within(0.0, exclusive=True)
+    kf: float = _within(0.0)
+    ki: float = _within(0.0, exclusive=True, why="the integral action removes the force error")
 
     def __post_init__(self) -> None:
-        _set(self, "kp", _positive("gains.kp", self.kp, unit="N/m"))
-        _set(self, "kd", _positive("gains.kd", self.kd, unit="N s/m"))
-        _set(self, "kf", _nonnegative("gains.kf", self.kf))
-        _set(self, "ki", _positive("gains.ki", self.ki, unit="1/s"))
+        _set(self, "kp", _checked(self, "gains", "kp", unit="N/m"))
+        _set(self, "kd", _checked(self, "gains", "kd", unit="N s/m"))
+        _set(self, "kf", _checked(self, "gains", "kf"))
+        _set(self, "ki", _checked(self, "gains", "ki", unit="1/s"))
 
     def as_array(self) -> np.ndarray:
         """Return ``[kp, kd, kf, ki]`` as a float array."""
@@ -252,7 +377,7 @@ class PlantBounds:
     lambda_max : float
         λ_M, an upper bound of the largest eigenvalue of B(x), kg.
     phi : float
-        Φ, an upper bound of ``||Σ e_i ∂B/∂x_i||`` over the region of interest, kg. >= 0.
+        Φ, an upper bound of ‖Σ e_i ∂B/∂x_i‖ over the region of interest, kg. >= 0.
     lambda_min : float, optional
         λ_m, a lower bound of the smallest eigenvalue of B(x), kg. Needed for margins of
         V's positive definiteness; when absent, those margins are not reported.
@@ -261,17 +386,17 @@ class PlantBounds:
         in reports (escaped).
     """
 
-    lambda_max: float
-    phi: float
-    lambda_min: float | None = None
+    lambda_max: float = _within(0.0, exclusive=True)
+    phi: float = _within(0.0)
+    lambda_min: float | None = _within(0.0, exclusive=True, default=None)
     source: str = "user"
 
     def __post_init__(self) -> None:
-        lM = _positive("bounds.lambda_max", self.lambda_max, unit="kg")
+        lM = _checked(self, "bounds", "lambda_max", unit="kg")
         _set(self, "lambda_max", lM)
-        _set(self, "phi", _nonnegative("bounds.phi", self.phi))
+        _set(self, "phi", _checked(self, "bounds", "phi", unit="kg"))
         if self.lambda_min is not None:
-            lm = _positive("bounds.lambda_min", self.lambda_min, unit="kg")
+            lm = _checked(self, "bounds", "lambda_min", unit="kg")
             if lm > lM:
                 raise SpecError(
                     "bounds.lambda_min",
@@ -302,17 +427,17 @@ class Environment:
 
     normal: Vec3 = (0.0, 0.0, -1.0)
     point: Vec3 = (0.0, 0.0, 0.0)
-    stiffness: float = 1.0e4
-    stiffness_min: float | None = None
-    stiffness_max: float | None = None
+    stiffness: float = _within(0.0, exclusive=True, default=1.0e4)
+    stiffness_min: float | None = _within(0.0, exclusive=True, default=None)
+    stiffness_max: float | None = _within(0.0, exclusive=True, default=None)
 
     def __post_init__(self) -> None:
         _set(self, "normal", unit_vector("environment.normal", self.normal))
         _set(self, "point", _vec3("environment.point", self.point))
-        k = _positive("environment.stiffness", self.stiffness, unit="N/m")
+        k = _checked(self, "environment", "stiffness", unit="N/m")
         _set(self, "stiffness", k)
-        kmin = k if self.stiffness_min is None else _positive("environment.stiffness_min", self.stiffness_min)
-        kmax = k if self.stiffness_max is None else _positive("environment.stiffness_max", self.stiffness_max)
+        kmin = k if self.stiffness_min is None else _checked(self, "environment", "stiffness_min", unit="N/m")
+        kmax = k if self.stiffness_max is None else _checked(self, "environment", "stiffness_max", unit="N/m")
         if kmin > kmax:
             raise SpecError(
                 "environment.stiffness_min",
@@ -353,17 +478,11 @@ class Task:
     """
 
     position: Vec3 = (0.4, 0.0, 0.2)
-    force: float = 10.0
+    force: float = _within(0.0, why="a frictionless unilateral plane can only be pushed", default=10.0)
 
     def __post_init__(self) -> None:
         _set(self, "position", _vec3("task.position", self.position))
-        f = _finite("task.force", self.force)
-        if f < 0:
-            raise SpecError(
-                "task.force",
-                f"must be >= 0 N (a frictionless unilateral plane can only be pushed), got {f!r}.",
-            )
-        _set(self, "force", f)
+        _set(self, "force", _checked(self, "task", "force", unit="N"))
 
 
 # --------------------------------------------------------------------------- limits
@@ -371,17 +490,16 @@ class Task:
 class Range:
     """A closed interval [lo, hi] with 0 <= lo <= hi < inf."""
 
-    lo: float
-    hi: float
+    lo: float = _within(0.0)
+    hi: float = _within(0.0, exclusive=True)
     name: str = "range"
 
     def __post_init__(self) -> None:
-        lo = _nonnegative(f"{self.name}.min", self.lo)
+        lo = field_range(Range, "lo").check(f"{self.name}.min", self.lo)  # type: ignore[union-attr]
         hi = _finite(f"{self.name}.max", self.hi)
         if hi < lo:
             raise SpecError(f"{self.name}.max", f"max = {hi!r} is below min = {lo!r}.")
-        if hi <= 0:
-            raise SpecError(f"{self.name}.max", f"must be > 0, got {hi!r}.")
+        field_range(Range, "hi").check(f"{self.name}.max", hi)  # type: ignore[union-attr]
         _set(self, "lo", lo)
         _set(self, "hi", hi)
 
@@ -442,23 +560,20 @@ class DesignSpec:
         envelope allows it (:mod:`lyapforce.envelope`).
     """
 
-    robustness_min: float = 1.5
-    rho: float | None = None
-    max_force: float | None = None
-    approach_speed: float | None = None
+    robustness_min: float = _within(1.0, why="1 means no margin", default=1.5)
+    rho: float | None = _within(0.0, exclusive=True, default=None)
+    max_force: float | None = _within(0.0, exclusive=True, default=None)
+    approach_speed: float | None = _within(0.0, exclusive=True, default=None)
 
     def __post_init__(self) -> None:
-        g = _finite("design.robustness_min", self.robustness_min)
-        if g < 1.0:
-            raise SpecError("design.robustness_min", f"must be >= 1 (1 means no margin), got {g!r}.")
-        _set(self, "robustness_min", g)
+        _set(self, "robustness_min", _checked(self, "design", "robustness_min"))
         if self.rho is not None:
-            _set(self, "rho", _positive("design.rho", self.rho, unit="1/s"))
+            _set(self, "rho", _checked(self, "design", "rho", unit="1/s"))
         # Envelope requirements (lyapforce.envelope): the largest contact force allowed after an
         # impact, N, and the set-point approach speed the task needs, m/s.
         for name in ("max_force", "approach_speed"):
             if getattr(self, name) is not None:
-                _set(self, name, _positive(f"design.{name}", getattr(self, name)))
+                _set(self, name, _checked(self, "design", name))
 
 
 # --------------------------------------------------------------------------- robot
@@ -487,7 +602,7 @@ class RobotSpec:
     frame: str | None = None
     lock: tuple[str, ...] = ()
     lock_values: tuple[float, ...] = ()
-    payload: float = 0.0
+    payload: float = _within(0.0, default=0.0)
 
     def __post_init__(self) -> None:
         name = _text("robot.name", self.name).lower()
@@ -514,7 +629,7 @@ class RobotSpec:
                 f"gives {len(vals)} values for {len(self.lock)} locked joints; give one per joint or none.",
             )
         _set(self, "lock_values", vals)
-        _set(self, "payload", _nonnegative("robot.payload", self.payload))
+        _set(self, "payload", _checked(self, "robot", "payload", unit="kg"))
 
 
 #: ``workspace.branch`` meaning "bound every reachable IK branch and keep the worst case".
@@ -569,25 +684,27 @@ class Workspace:
     lower, upper : (3,) float
         Corners of the box, m. ``lower[i] <= upper[i]``.
     e_max : float
-        Radius of the error ball ``||e|| <= e_max`` in (28), m. > 0.
+        Radius of the error ball ‖e‖ ≤ e_max in (28), m. > 0.
     branch : str
-        Inverse-kinematics branch (:data:`BRANCH_NAMES`): ``"worst"`` (default) bounds every
-        branch that reaches the whole box and keeps the worst case; ``"left_up"``,
-        ``"left_down"``, ``"right_up"``, ``"right_down"`` name one shoulder × elbow branch
-        (defined in :mod:`lyapforce.robots`).
+        Inverse-kinematics branch: ``"worst"`` (default) bounds every branch that reaches the
+        whole box and keeps the worst case; ``"left_up"``, ``"left_down"``, ``"right_up"``,
+        ``"right_down"`` name one shoulder × elbow branch of an arm with a lateral shoulder
+        offset (UR5, Puma 560), ``"front_up"``, ``"front_down"``, ``"back_up"``,
+        ``"back_down"`` one of an arm without (the reduced Panda), and ``"single"`` the point
+        model's only one (the geometric definition is in :mod:`lyapforce.robots`).
     method : str
         How the robot's λ_m, λ_M and Φ are obtained over the box: ``"sampled"`` (default), a
         sampled estimate (Sobol points and local refinement; fast, not a proof), or
         ``"proven"``, rigorous bounds by branch and bound in validated arithmetic
         (:func:`lyapforce.proof.proven_bounds`, default tolerance 5 %, at most 20000 boxes and
         120 s); the certificate then holds for the arm over the box, and the error ball
-        ``||x - x_inf|| <= e_max`` around the task's equilibrium is checked to lie inside it.
+        ‖x − x∞‖ ≤ e_max around the task's equilibrium is checked to lie inside it.
         A proof that cannot close within its budget is an error, never a sampled fallback.
     """
 
     lower: Vec3 = (0.3, -0.15, 0.05)
     upper: Vec3 = (0.5, 0.15, 0.25)
-    e_max: float = 0.05
+    e_max: float = _within(0.0, exclusive=True, default=0.05)
     branch: str = WORST_BRANCH
     method: str = "sampled"
 
@@ -602,7 +719,7 @@ class Workspace:
                 )
         _set(self, "lower", lo)
         _set(self, "upper", hi)
-        _set(self, "e_max", _positive("workspace.e_max", self.e_max, unit="m"))
+        _set(self, "e_max", _checked(self, "workspace", "e_max", unit="m"))
         _set(self, "branch", validate_branch("workspace.branch", _text("workspace.branch", self.branch)))
         method = _text("workspace.method", self.method)
         if method not in BOUNDS_METHODS:
@@ -649,14 +766,14 @@ class SimulationSpec:
         unplanned-contact scenario, m (>= 0).
     """
 
-    duration: float = 5.0
-    sample_period: float = 1.0e-3
-    start_offset: float = 0.02
+    duration: float = _within(0.0, exclusive=True, default=5.0)
+    sample_period: float = _within(0.0, default=1.0e-3)
+    start_offset: float = _within(0.0, default=0.02)
 
     def __post_init__(self) -> None:
-        _set(self, "duration", _positive("simulation.duration", self.duration, unit="s"))
-        _set(self, "sample_period", _nonnegative("simulation.sample_period", self.sample_period))
-        _set(self, "start_offset", _nonnegative("simulation.start_offset", self.start_offset))
+        _set(self, "duration", _checked(self, "simulation", "duration", unit="s"))
+        _set(self, "sample_period", _checked(self, "simulation", "sample_period", unit="s"))
+        _set(self, "start_offset", _checked(self, "simulation", "start_offset", unit="m"))
 
 
 # --------------------------------------------------------------------------- sensor, controller
@@ -672,8 +789,8 @@ class SensorSpec:
     Parameters
     ----------
     cutoff_hz : float, optional
-        Cut-off frequency f_c of the low-pass filter, Hz; None: no filter. Must lie below the
-        Nyquist frequency ``1/(2T)`` (checked by :class:`Problem` against
+        Cut-off frequency f_c of the low-pass filter, Hz; leave it out for no filter. Must lie
+        below the Nyquist frequency ``1/(2T)`` (checked by :class:`Problem` against
         ``simulation.sample_period``).
     filter_order : int
         1 (``ω_c/(s + ω_c)``) or 2 (``ω_c²/(s² + 2ζω_c s + ω_c²)``).
@@ -685,26 +802,28 @@ class SensorSpec:
         White measurement noise per component, N (>= 0; simulations only).
     """
 
-    cutoff_hz: float | None = None
-    filter_order: int = 1
-    damping: float = 0.7071067811865476
-    delay_samples: int = 0
-    noise_std: float = 0.0
+    cutoff_hz: float | None = _within(0.0, exclusive=True, default=None)
+    filter_order: int = _within(1.0, maximum=2.0, default=1)
+    damping: float = _within(0.0, exclusive=True, default=0.7071067811865476)
+    delay_samples: int = _within(0.0, default=0)
+    noise_std: float = _within(0.0, default=0.0)
 
     def __post_init__(self) -> None:
         if self.cutoff_hz is not None:
-            _set(self, "cutoff_hz", _positive("sensor.cutoff_hz", self.cutoff_hz, unit="Hz"))
-        if isinstance(self.filter_order, bool) or self.filter_order not in (1, 2):
-            raise SpecError("sensor.filter_order", f"must be 1 or 2, got {self.filter_order!r}.")
+            _set(self, "cutoff_hz", _checked(self, "sensor", "cutoff_hz", unit="Hz"))
+        order = field_range(SensorSpec, "filter_order")
+        allowed = range(int(order.minimum), int(order.maximum) + 1)  # type: ignore[union-attr, arg-type]
+        if isinstance(self.filter_order, bool) or self.filter_order not in allowed:
+            raise SpecError("sensor.filter_order", f"must be {' or '.join(map(str, allowed))}, got {self.filter_order!r}.")
         _set(self, "filter_order", int(self.filter_order))
-        _set(self, "damping", _positive("sensor.damping", self.damping))
+        _set(self, "damping", _checked(self, "sensor", "damping"))
         d = self.delay_samples
-        if isinstance(d, bool) or not isinstance(d, int | float) or d != int(d) or d < 0:
+        if isinstance(d, bool) or not isinstance(d, int | float) or d != int(d):
             raise SpecError(
                 "sensor.delay_samples", f"must be a whole number of samples >= 0, got {d!r}."
             )
-        _set(self, "delay_samples", int(d))
-        _set(self, "noise_std", _nonnegative("sensor.noise_std", self.noise_std))
+        _set(self, "delay_samples", int(_checked(self, "sensor", "delay_samples")))
+        _set(self, "noise_std", _checked(self, "sensor", "noise_std", unit="N"))
 
     def check_period(self, T: float, field_name: str = "simulation.sample_period") -> None:
         """Raise a SpecError when the filter's cut-off is not below the Nyquist frequency of T.
@@ -751,19 +870,19 @@ class ControllerSpec:
         ``contact_threshold`` (held otherwise); ``clamped``: anti-windup, ``‖∫‖ <= integral_limit``.
     integral_limit : float, optional
         Clamp of the integral, N s (> 0; needed by ``clamped``). It must exceed the
-        equilibrium's integral ``k_P n^T(x_∞ - x_d)/k_I`` in magnitude, or the clamp stops
+        equilibrium's integral k_P nᵀ(x∞ − x_d)/k_I in magnitude, or the clamp stops
         the loop short of (12)–(13) (the envelope says so).
     contact_threshold : float, optional
         Force threshold of ``in_contact``, N (> 0); default a tenth of ``task.force``.
     approach_speed_limit : float, optional
         Largest speed of the position set point, m/s: x_d moves from the start towards
-        ``task.position`` at this speed (None: it steps there at once).
+        ``task.position`` at this speed (left out: it steps there at once).
     """
 
     integral: str = "always"
-    integral_limit: float | None = None
-    contact_threshold: float | None = None
-    approach_speed_limit: float | None = None
+    integral_limit: float | None = _within(0.0, exclusive=True, default=None)
+    contact_threshold: float | None = _within(0.0, exclusive=True, default=None)
+    approach_speed_limit: float | None = _within(0.0, exclusive=True, default=None)
 
     def __post_init__(self) -> None:
         if self.integral not in INTEGRAL_VARIANTS:
@@ -775,7 +894,7 @@ class ControllerSpec:
             ("integral_limit", "N s"), ("contact_threshold", "N"), ("approach_speed_limit", "m/s")
         ):
             if getattr(self, name) is not None:
-                _set(self, name, _positive(f"controller.{name}", getattr(self, name), unit=unit))
+                _set(self, name, _checked(self, "controller", name, unit=unit))
         if self.integral == "clamped" and self.integral_limit is None:
             raise SpecError(
                 "controller.integral_limit", "integral = 'clamped' needs a limit > 0, in N s."
@@ -944,6 +1063,8 @@ class FieldInfo:
         The value used when the key is absent (None: not set).
     doc : str
         Description, from the dataclass's docstring.
+    range : NumberRange, optional
+        The values a numeric key admits (its field's metadata), None for other keys.
     """
 
     table: str
@@ -952,6 +1073,7 @@ class FieldInfo:
     required: bool
     default: Any
     doc: str
+    range: NumberRange | None = None
 
 
 def _param_docs(cls: type) -> dict[str, str]:
@@ -1008,7 +1130,7 @@ def problem_fields() -> dict[str, tuple[FieldInfo, ...]]:
             default = _default_of(f)
             infos.append(
                 FieldInfo(table, f.name, kind, default is MISSING, None if default is MISSING else default,
-                          docs.get(f.name, ""))
+                          docs.get(f.name, ""), f.metadata.get(RANGE))
             )
         tables[table] = tuple(infos)
     return tables
@@ -1214,11 +1336,20 @@ def problem_json_schema() -> dict[str, Any]:
     """
     number = {"type": "number", "minimum": -MAGNITUDE_MAX, "maximum": MAGNITUDE_MAX}
 
-    def of_kind(kind: Kind) -> dict[str, Any]:
+    def ranged(entry: dict[str, Any], rng: NumberRange | None) -> dict[str, Any]:
+        # the field's own range (the one its validator checks) in place of the magnitude limits
+        if rng is not None:
+            if rng.minimum is not None:
+                entry.pop("minimum", None)
+            entry.update(rng.schema())
+        return entry
+
+    def of_kind(kind: Kind, rng: NumberRange | None = None) -> dict[str, Any]:
         if kind is Kind.NUMBER:
-            return dict(number)
+            return ranged(dict(number), rng)
         if kind is Kind.INTEGER:
-            return {"type": "integer", "minimum": -MAGNITUDE_MAX, "maximum": MAGNITUDE_MAX}
+            entry = ranged({"type": "integer", "minimum": -MAGNITUDE_MAX, "maximum": MAGNITUDE_MAX}, rng)
+            return {k: int(v) if isinstance(v, float) else v for k, v in entry.items()}
         if kind is Kind.TEXT:
             return {"type": "string"}
         if kind is Kind.VEC3:
@@ -1227,11 +1358,12 @@ def problem_json_schema() -> dict[str, Any]:
             return {"type": "array", "items": {"type": "string", "minLength": 1}}
         if kind is Kind.NUMBERS:
             return {"type": "array", "items": dict(number)}
+        lo, hi = ranged(dict(number), field_range(Range, "lo")), ranged(dict(number), field_range(Range, "hi"))
         return {
             "oneOf": [
                 {"type": "object", "additionalProperties": False,
-                 "properties": {"min": dict(number), "max": dict(number)}},
-                {"type": "array", "items": dict(number), "minItems": 2, "maxItems": 2},
+                 "properties": {"min": lo, "max": hi}},
+                {"type": "array", "prefixItems": [lo, hi], "items": False, "minItems": 2, "maxItems": 2},
             ]
         }
 
@@ -1245,7 +1377,7 @@ def problem_json_schema() -> dict[str, Any]:
             continue
         tprops: dict[str, Any] = {}
         for i in infos:
-            entry = of_kind(i.kind)
+            entry = of_kind(i.kind, i.range)
             if i.doc:
                 entry["description"] = i.doc
             if (table, i.name) == ("workspace", "method"):

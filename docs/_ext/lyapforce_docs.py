@@ -439,7 +439,7 @@ def _default_text(value: Any) -> str:
     if value is dataclasses.MISSING:
         return "required"
     if value is None:
-        return "none"
+        return "not set"
     if isinstance(value, str):
         return repr(value) if value else '""'
     if isinstance(value, tuple):
@@ -470,66 +470,115 @@ def _range_value(value: Any) -> str:
     return _default_text(value)
 
 
+def _range_text(cls: type, name: str, *, nested: bool = False) -> str:
+    """The admitted values of a key, from the range its field declares (what validation enforces)."""
+    from lyapforce.spec import Range, field_range
+
+    if nested:  # a [limits] interval: its min and max have the ranges of Range's fields
+        lo, hi = field_range(Range, "lo"), field_range(Range, "hi")
+        return f"min {lo.text()}, max {hi.text()}, min <= max" if lo and hi else ""
+    rng = field_range(cls, name)
+    return "" if rng is None else rng.text()
+
+
+def problem_file_tables() -> list[dict[str, Any]]:
+    """The problem-file reference as data: one entry per table (the top-level keys first).
+
+    Everything is read from :mod:`lyapforce.spec`: keys, types and defaults from the
+    dataclasses' fields, ranges from the fields' :class:`~lyapforce.spec.NumberRange` (the
+    statement the validators check and the JSON schema carries), descriptions from the
+    ``Parameters`` sections of their docstrings (reStructuredText).
+
+    Returns
+    -------
+    list of dict
+        Keys ``title``, ``ident``, ``intro`` (plain sentences), ``summary`` (reStructuredText
+        paragraphs) and ``rows``: dicts with ``key``, ``type``, ``default``, ``range``,
+        ``description`` (reStructuredText).
+    """
+    from numpydoc.docscrape import NumpyDocString
+
+    from lyapforce import spec
+
+    problem = spec.Problem
+    hints = typing.get_type_hints(problem)
+    docs = _param_docs(problem)
+    missing = "(not documented in the docstring)"
+    top = [f for f in dataclasses.fields(problem) if not dataclasses.is_dataclass(_strip_optional(hints[f.name]))]
+    tables = [f for f in dataclasses.fields(problem) if dataclasses.is_dataclass(_strip_optional(hints[f.name]))]
+    out = [{
+        "title": "Top-level keys", "ident": "problem-top-level",
+        "intro": [f"Every number in a problem file is finite and within ±{spec.MAGNITUDE_MAX:g}; the range "
+                  "column gives the narrower range of each key, as the validation enforces it."],
+        "summary": [],
+        "rows": [{"key": f.name, "type": _type_text(hints[f.name]), "default": _default_text(_default_of(f)),
+                  "range": "", "description": docs.get(f.name, "") or missing} for f in top],
+    }]
+    for f in tables:
+        cls = _strip_optional(hints[f.name])
+        optional = _default_of(f) is None
+        doc = NumpyDocString(inspect.getdoc(cls) or "")
+        summary = "\n".join(doc["Summary"] + [""] + doc["Extended Summary"]).strip()
+        cls_hints = typing.get_type_hints(cls)
+        nested = all(dataclasses.is_dataclass(cls_hints[g.name]) for g in dataclasses.fields(cls))
+        cls_docs = _param_docs(cls)
+        rows = []
+        for g in dataclasses.fields(cls):
+            if not g.init:
+                continue
+            tp = cls_hints.get(g.name, g.type)
+            default = _default_of(g)
+            if dataclasses.is_dataclass(tp) and nested:
+                type_text, default_text = f"interval [min, max] ({tp.__name__})", _range_value(default)
+            else:
+                type_text, default_text = _type_text(tp), _default_text(default)
+            desc = cls_docs.get(g.name, "")
+            if not desc and dataclasses.is_dataclass(tp):
+                desc = (inspect.getdoc(tp) or "").split("\n\n")[0]
+            rows.append({"key": g.name, "type": type_text, "default": default_text,
+                         "range": _range_text(cls, g.name, nested=nested and dataclasses.is_dataclass(tp)),
+                         "description": desc or missing})
+        out.append({
+            "title": f"[{f.name}]", "ident": f"problem-table-{f.name}",
+            "intro": [f"Class {cls.__module__}.{cls.__name__}; "
+                      + ("optional table." if optional else "optional table (every key has a default).")],
+            "summary": [t for t in (docs.get(f.name, ""), summary) if t],
+            "rows": rows,
+        })
+    return out
+
+
+def problem_file_text() -> str:
+    """Every piece of text the problem-file page shows, one per line (for checks without Sphinx).
+
+    Returns
+    -------
+    str
+    """
+    lines = []
+    for table in problem_file_tables():
+        lines += [table["title"], *table["intro"], *table["summary"]]
+        for row in table["rows"]:
+            lines += [str(v) for v in row.values()]
+    return "\n".join(lines)
+
+
 class ProblemFile(Directive):
     """Every table and key of a problem file, from the dataclasses of ``lyapforce.spec``."""
 
-    def _summary(self, cls: type) -> list[nodes.Node]:
-        from numpydoc.docscrape import NumpyDocString
-
-        doc = NumpyDocString(inspect.getdoc(cls) or "")
-        text = "\n".join(doc["Summary"] + [""] + doc["Extended Summary"]).strip()
-        return _parse_rst(self, text) if text else []
-
-    def _key_table(self, cls: type, *, nested: bool = False) -> nodes.table:
-        hints = typing.get_type_hints(cls)
-        docs = _param_docs(cls)
-        rows = []
-        for f in dataclasses.fields(cls):
-            if not f.init:
-                continue
-            tp = hints.get(f.name, f.type)
-            default = _default_of(f)
-            if dataclasses.is_dataclass(tp) and nested:
-                type_text = f"interval [min, max] ({tp.__name__})"
-                default_text = _range_value(default)
-            else:
-                type_text = _type_text(tp)
-                default_text = _default_text(default)
-            desc = docs.get(f.name, "")
-            if not desc and dataclasses.is_dataclass(tp):
-                desc = (inspect.getdoc(tp) or "").split("\n\n")[0]
-            cell = _parse_rst(self, desc) if desc else [_para("(not documented in the docstring)")]
-            rows.append([_para(_lit(f.name)), type_text, _para(_lit(default_text)), cell])
-        return _table(["key", "type", "default", "description (unit, range)"], rows, [14, 16, 14, 56])
-
     def run(self) -> list[nodes.Node]:
-        from lyapforce import spec
-
-        problem = spec.Problem
-        hints = typing.get_type_hints(problem)
-        docs = _param_docs(problem)
         out: list[nodes.Node] = []
-        top = [f for f in dataclasses.fields(problem) if not dataclasses.is_dataclass(_strip_optional(hints[f.name]))]
-        tables = [f for f in dataclasses.fields(problem) if dataclasses.is_dataclass(_strip_optional(hints[f.name]))]
-        sec = _section(self.state.document, "Top-level keys", "problem-top-level")
-        rows = []
-        for f in top:
-            desc = docs.get(f.name, "")
-            rows.append([_para(_lit(f.name)), _type_text(hints[f.name]), _para(_lit(_default_text(_default_of(f)))),
-                         _parse_rst(self, desc) if desc else [_para("(not documented in the docstring)")]])
-        sec += _table(["key", "type", "default", "description"], rows, [14, 16, 14, 56])
-        out.append(sec)
-        for f in tables:
-            cls = _strip_optional(hints[f.name])
-            optional = _default_of(f) is None
-            sec = _section(self.state.document, f"[{f.name}]", f"problem-table-{f.name}")
-            sec += _para(f"Class {cls.__module__}.{cls.__name__}; ",
-                         "optional table." if optional else "optional table (every key has a default).")
-            if docs.get(f.name):
-                sec += _parse_rst(self, docs[f.name])
-            sec += self._summary(cls)
-            nested = all(dataclasses.is_dataclass(typing.get_type_hints(cls)[g.name]) for g in dataclasses.fields(cls))
-            sec += self._key_table(cls, nested=nested)
+        for table in problem_file_tables():
+            sec = _section(self.state.document, table["title"], table["ident"])
+            for text in table["intro"]:
+                sec += _para(text)
+            for text in table["summary"]:
+                sec += _parse_rst(self, text)
+            rows = [[_para(_lit(r["key"])), r["type"], _para(_lit(r["default"])),
+                     _para(r["range"]) if r["range"] else _para("—" if r["type"].startswith(("number", "integer"))
+                                                                else ""),
+                     _parse_rst(self, r["description"])] for r in table["rows"]]
+            sec += _table(["key", "type", "default", "range", "description (unit)"], rows, [14, 14, 12, 12, 48])
             out.append(sec)
         return out
 
@@ -549,7 +598,8 @@ def _robot_box(name: str) -> tuple[Any, str]:
     if name in SUGGESTED_WORKSPACES:
         lo, hi = SUGGESTED_WORKSPACES[name]
         box = Workspace(lower=lo, upper=hi, e_max=ws.e_max, branch=ws.branch)
-        return box, "this model's suggested reachable box (lyapforce.robots.SUGGESTED_WORKSPACES)"
+        return box, (f"this model's reachable box, which lyapforce bounds --robot {name} uses when no "
+                     "--workspace is given")
     return ws, "the box of the built-in default problem"
 
 
