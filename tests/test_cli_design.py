@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -227,3 +228,42 @@ def test_bound_flags_override_the_problem_files_bounds():
     doc = json.loads(res.stdout)
     assert doc["check"]["bounds"]["lambda_max"] == 7.5 and doc["check"]["bounds"]["phi"] == 3.0
     assert doc["check"]["bounds"]["lambda_min"] == 2.0  # the problem's, not overridden
+
+
+def test_repair_text_uses_the_symbols_of_the_other_commands():
+    """k_P … k_I as check and tune print them, not the JSON keys kp … ki (issue 15 audit item 9)."""
+    res = run(["repair", POINT, *BAD, "-q"])
+    assert res.exit_code == 0, res.output
+    rows = [ln.split()[0] for ln in res.stdout.splitlines()
+            if ln.split() and ln.split()[0] in ("kp", "kd", "kf", "ki", "k_P", "k_D", "k_F", "k_I")]
+    assert rows == ["k_P", "k_D", "k_F", "k_I"]
+    assert not re.search(r"\bk[pdfi]0?\b", res.stdout), res.stdout
+    assert "(k_P − k_P0)/k_P0" in res.stdout and "(k_I − k_I0)/k_I0" in res.stdout
+    assert "λ_M and Φ × 1.5" in res.stdout  # design.robustness_min of the problem
+
+
+@pytest.mark.parametrize(
+    ("args", "kind"), [(["repair", POINT, *BAD], "given"), (["repair", *BAD, *BOUNDS], "given")],
+    ids=["problem", "flags"],
+)
+def test_repair_prints_the_bounds_it_used_as_check_and_tune_do(args, kind):
+    from lyapforce.cli._common import bounds_text
+    from lyapforce.spec import PlantBounds
+
+    res = run([*args, "-q"])
+    assert res.exit_code == 0, res.output
+    first = res.stdout.splitlines()[0]
+    doc = json.loads(run([*args, "-q", "--json"]).stdout)
+    b = doc["original_check"]["bounds"]
+    shown = bounds_text(PlantBounds(b["lambda_max"], b["phi"], b["lambda_min"]))
+    assert first == f"bounds ({kind}): {shown}"
+    assert doc["bounds"]["kind"] == kind and doc["bounds"]["lambda_max"] == b["lambda_max"]
+
+
+def test_repair_of_a_robot_problem_says_its_bounds_are_a_sampled_estimate(tmp_path):
+    path = tmp_path / "arm.toml"
+    path.write_text('[robot]\nname = "puma560"\n[workspace]\nlower = [0.35, -0.1, 0.0]\n'
+                    'upper = [0.45, 0.1, 0.1]\n')
+    res = run(["repair", str(path), *BAD, "-q"])
+    assert res.exit_code == 0, res.output
+    assert res.stdout.startswith("bounds (sampled estimate): λ_M = ")

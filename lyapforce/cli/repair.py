@@ -7,13 +7,16 @@ Bounds come either from a problem file (its ``[bounds]`` table, or computed from
 
 from __future__ import annotations
 
+import re
 import warnings
 from typing import Annotated
 
 import typer
 
 from ..errors import SolverInaccurateWarning
+from ..format import prose
 from ..spec import to_dict
+from ..status import BoundsKind
 from ..synthesis import REPAIR_DISTANCE, RepairResult, repair
 from ..workflow import problem_bounds
 from ._common import (
@@ -22,6 +25,7 @@ from ._common import (
     JsonFlag,
     Overrides,
     QuietFlag,
+    bounds_text,
     emit_json,
     guarded,
     num,
@@ -34,13 +38,21 @@ __all__ = ["register", "render_repair", "repair_command"]
 
 
 
-def render_repair(res: RepairResult) -> str:
+def _symbols(text: str) -> str:
+    """The gains' keys written as the other commands print them: ``kp`` as ``k_P``, ``kp0`` as ``k_P0``."""
+    text = re.sub(r"\bk([pdfi])(0?)\b", lambda m: f"k_{m[1].upper()}{m[2]}", text)
+    return re.sub(r"(?<=\w)-(?=k)", " − ", text)
+
+
+def render_repair(res: RepairResult, kind: BoundsKind = BoundsKind.GIVEN) -> str:
     """Human-readable summary of a :class:`~lyapforce.synthesis.RepairResult`.
 
     Parameters
     ----------
     res : RepairResult
         The result.
+    kind : BoundsKind
+        How the bounds were obtained (said on the bounds line, as ``tune`` says it).
 
     Returns
     -------
@@ -48,24 +60,27 @@ def render_repair(res: RepairResult) -> str:
     """
     before = res.original_check
     lines = [
+        f"bounds ({kind}): {bounds_text(before.bounds)}",
         f"given gains: {'certified' if before.certified else 'NOT certified'}"
-        + ("" if before.certified else f" ({before.reason.split(';')[0]})"),
+        + ("" if before.certified else f" ({prose(before.reason.split(';')[0])})"),
     ]
     if res.note:
         lines.append(res.note)
     lines += ["", "gain   before          after           relative change"]
     unit = {key: u for key, _, u in GAIN_TEXT}
+    symbol = {key: name for key, name, _ in GAIN_TEXT}
     for c in res.changes:
-        rel = f"{100 * c.relative_change:+.3g} %" + (" (of 1+k_F)" if c.name == "kf" else "")
+        rel = f"{100 * c.relative_change:+.3g} %" + (" (of 1 + k_F)" if c.name == "kf" else "")
         lines.append(
-            f"{c.name:<6} {num(c.before):<15} {num(c.after):<15} {rel if c.changed else 'unchanged'}  {unit[c.name]}"
+            f"{symbol[c.name]:<6} {num(c.before):<15} {num(c.after):<15} {rel if c.changed else 'unchanged'}  "
+            f"{unit[c.name]}"
         )
     m = res.check.margins
     lines += [
         "",
         f"distance ({res.norm} of relative changes): {num(res.distance)}",
-        f"distance: {REPAIR_DISTANCE}",
-        f"certified at ρ = {num(res.rho)} 1/s for λ_M, Φ x {num(res.robustness_required)}",
+        f"distance: {_symbols(REPAIR_DISTANCE)}",
+        f"certified at ρ = {num(res.rho)} 1/s for λ_M and Φ × {num(res.robustness_required)}",
         f"new margins: μ = {num(m.dissipation)} (mixed units), μ_s = {num(m.dissipation_scaled)} N·s/m",
         f"robustness γ* = {robustness_text(res.check)}",
         *solver_lines(res.stats, res.inaccurate, "repair"),
@@ -95,9 +110,11 @@ def repair_command(
     """
     if problem is None:
         bounds, limits, stiffness, table = flags.plant_bounds(), None, flags.stiffness(), None
+        kind = BoundsKind.GIVEN
     else:
         prob = flags.load(problem)
-        bounds = problem_bounds(prob, show_progress=False if (quiet or as_json) else None).plant
+        pb = problem_bounds(prob, show_progress=False if (quiet or as_json) else None)
+        bounds, kind = pb.plant, pb.kind
         limits, table = prob.limits, prob.gains
         stiffness = (prob.environment.stiffness_min, prob.environment.stiffness_max)
         if robustness is None:
@@ -111,9 +128,10 @@ def repair_command(
     if as_json:
         doc = to_dict(res)
         doc["distance_definition"] = REPAIR_DISTANCE
+        doc["bounds"] = {**to_dict(bounds), "kind": str(kind)}  # as check --json and tune --json
         emit_json(doc)
     else:
-        typer.echo(render_repair(res))
+        typer.echo(render_repair(res, kind))
 
 
 def register(app: typer.Typer) -> None:
