@@ -64,8 +64,10 @@ def test_check_text_output():
     assert res.stdout.startswith("verdict: CERTIFIED (exit code 0)")
     res = run(["check", *BAD, *BOUNDS])
     assert res.exit_code == 1 and "NOT certified" in res.stdout and "ρ window: empty" in res.stdout
-    # The headline says what to do next, and that no linearised verdict was asked for.
-    assert "linearised loop: not computed (give --k-min/--k-max" in res.stdout
+    # The output says once that no linearised verdict was asked for, and how to get it.
+    assert res.stdout.count("--k-min/--k-max") == 1, res.stdout
+    assert "linearised verdict: give --k-min/--k-max (and --lambda-min) to compute it." in res.stdout
+    assert "linearised loop" not in res.stdout.split("\n\n")[0]
     assert "nearest certified gains: lyapforce repair --kp 200 --kd 20 --kf 0 --ki 50 --lambda-max 6 --phi 4" in res.stdout
 
 
@@ -267,3 +269,29 @@ def test_repair_of_a_robot_problem_says_its_bounds_are_a_sampled_estimate(tmp_pa
     res = run(["repair", str(path), *BAD, "-q"])
     assert res.exit_code == 0, res.output
     assert res.stdout.startswith("bounds (sampled estimate): λ_M = ")
+
+
+def test_check_without_a_stiffness_range_says_which_k_the_blocks_were_checked_at():
+    """The k-scaled blocks at k = 1 N/m: the text says so and why that covers every k > 0."""
+    from lyapforce.cli.check import PER_UNIT_STIFFNESS_NOTE
+    from lyapforce.conditions import check
+
+    res = run(["check", *BAD, "--lambda-max", "31.6", "--phi", "16.7"])
+    assert res.exit_code == 1
+    assert res.stdout.count(PER_UNIT_STIFFNESS_NOTE) == 1
+    assert "k = 1 N/m" in PER_UNIT_STIFFNESS_NOTE and "every k > 0" in PER_UNIT_STIFFNESS_NOTE
+    block = next(ln for ln in res.stdout.splitlines() if "block at k = " in ln and "λ_min =" in ln)
+    assert "k = 1 N/m" in block
+    # the claim: the verdict of the k-scaled block is the same at any k > 0
+    from lyapforce.spec import Gains, PlantBounds
+
+    g, b = Gains(200, 20, 0, 50), PlantBounds(31.6, 16.7)
+    per_unit = check(g, b, rho=0.3).certificate.scaled_eigenvalues
+    for k in (1e-3, 1e3, 1e6):
+        at_k = check(g, b, rho=0.3, stiffness=(k, k)).certificate.scaled_eigenvalues
+        s_unit = next(v for n, v in per_unit.items() if n.startswith("k*P40_s"))
+        s_k = next(v for n, v in at_k.items() if n.startswith("k*P40_s"))
+        assert s_k == pytest.approx(s_unit, rel=1e-9)  # Jacobi-scaled: k cancels
+    # with a range, the blocks are at its ends and the note is not printed
+    ranged = run(["check", *BAD, "--lambda-max", "31.6", "--phi", "16.7", "--k-min", "1e4", "--k-max", "4e4"])
+    assert PER_UNIT_STIFFNESS_NOTE not in ranged.stdout and "k = 10000 N/m" in ranged.stdout

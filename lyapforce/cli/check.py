@@ -51,18 +51,27 @@ CONDITION_TEXT = {
     "43": "k_P > ρ²λ_M  (V > 0, (40) ẋ/e block; the print has ρ²λ_M²)",
 }
 
+#: Said when no stiffness range is given: which k the k-scaled blocks were checked at, and why.
+PER_UNIT_STIFFNESS_NOTE = (
+    "no stiffness range given: the k-scaled blocks are checked at k = 1 N/m; k > 0 only scales "
+    "them (and (41)-(43) do not involve k), so their verdict holds for every k > 0."
+)
+
 #: Units of each condition's slack.
 SLACK_UNITS = {"41": "N·s/m", "42": "1/s", "43": "N/m"}
 
 
 
-def render_check(res: CheckResult) -> str:
+def render_check(res: CheckResult, *, per_unit_stiffness: bool = False) -> str:
     """Human-readable summary of a :class:`~lyapforce.conditions.CheckResult`.
 
     Parameters
     ----------
     res : CheckResult
         The result.
+    per_unit_stiffness : bool
+        No stiffness range was given: the k-scaled blocks were checked at k = 1 N/m, which
+        the text says with why that covers every k > 0.
 
     Returns
     -------
@@ -95,6 +104,8 @@ def render_check(res: CheckResult) -> str:
         f"certificate (numpy eigvalsh; passes when λ_min(D^(−1/2) M D^(−1/2)) ≥ {num(res.certificate.rtol)}, "
         "D = diag(M)):",
     ]
+    if per_unit_stiffness:
+        lines.append(f"  {PER_UNIT_STIFFNESS_NOTE}")
     scaled = res.certificate.scaled_eigenvalues
     for name, ev in res.certificate.eigenvalues.items():
         se = scaled.get(name)
@@ -161,7 +172,8 @@ def render_headline(  # noqa: ANN001 - lazily imported types
     res : CheckResult
         The check.
     lin : LinearizedVerdict, optional
-        The linearised verdict over the ranges (None when no stiffness range was given).
+        The linearised verdict over the ranges (None when no stiffness range was given: then
+        :func:`render_linearized` alone says how to get it).
     stiffness : (float, float), optional
         The stiffness range, N/m.
     kind : BoundsKind
@@ -179,9 +191,7 @@ def render_headline(  # noqa: ANN001 - lazily imported types
         f"  scope: {theorem_scope(kind, certified=res.certified).describe()}",
     ]
     if not res.certified:
-        if lin is None:
-            lines.append("  linearised loop: not computed (give --k-min/--k-max for its verdict over the ranges).")
-        else:
+        if lin is not None:  # without a stiffness range, the linearised paragraph says how to get it
             lines.append(
                 f"  linearised loop over the ranges: {linearized_verdict_text(lin, LINEAR_SEARCH_ANY_SPD.short(), plain=True)}"
             )
@@ -263,7 +273,7 @@ def check_command(
     else:
         typer.echo(render_headline(res, lin, stiffness, kind=kind, problem=problem))
         typer.echo("")
-        typer.echo(render_check(res))
+        typer.echo(render_check(res, per_unit_stiffness=stiffness is None))
         typer.echo("")
         typer.echo(render_linearized(lin))
     if not res.certified:
