@@ -601,7 +601,7 @@ def _runs_stage(
     robot = load_robot(problem.robot)
     out = []
     for i, (scenario, controller) in enumerate((("contact", "paper"), ("contact", "full"), ("unplanned", "paper"))):
-        progress.stage(f"main job: simulation {i + 1}/3 ({scenario}, {controller} controller)")
+        progress.stage(f"main job: simulation {i + 1}/3 ({scenario}, {controller})")
         res = simulate(
             problem,
             gains,
@@ -856,6 +856,11 @@ FULL_COMPENSATION_NOTE = (
 STAGES = ("bounds", "derivation", "design", "certificate", "simulations", "campaign", "region", "beyond",
           "envelope")
 
+#: Longest stage label of the main job's progress bar, characters: with the spinner, a bar of
+#: at least 20 cells, the count ``nn/nn`` and the elapsed time ``0:00:00``, the line fits an
+#: 80-column terminal (a longer label squeezed the count and the time to ``3… 0:…``).
+STAGE_LABEL_MAX = 44
+
 
 def run_job(
     problem: Problem,
@@ -958,13 +963,13 @@ def run_job(
         bar.stage("main job: region of certified gains")
         region = _timed(timings, "region", lambda: _region_stage(problem, pb, made.gains, settings))
         bar.advance()
-        bar.stage("main job: beyond the theorem (linearised, polytopic, sampled-data)")
+        bar.stage("main job: beyond the paper")
         beyond = _timed(
             timings, "beyond", lambda: _beyond_stage(problem, pb, made.gains, region, settings, pbounds.kind,
                                                     made.certified)
         )
         bar.advance()
-        bar.stage("main job: envelope (stiffness and approach-speed limits)")
+        bar.stage("main job: envelope (stiffness, approach)")
         envelope = _timed(timings, "envelope", lambda: _envelope_stage(problem, made, settings, notes))
         bar.advance()
     if designed is not None:

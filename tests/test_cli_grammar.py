@@ -499,6 +499,37 @@ def test_main_job_names_every_stage(monkeypatch):
     for stage in ("design", "certificate", "simulation 1/3", "campaign", "region", "beyond"):
         assert any(stage in s for s in seen), (stage, seen)
     assert all(s.startswith("main job: ") for s in seen)
+    # every label fits: "<label> <bar> n/N time" on an 80-column terminal
+    too_long = [s for s in seen if len(s) > job_mod.STAGE_LABEL_MAX]
+    assert not too_long, too_long
+    monkeypatch.undo()
+    for label in {*seen, "x" * job_mod.STAGE_LABEL_MAX}:
+        line = _bar_line(label, total=len(job_mod.STAGES) + 2, done=len(job_mod.STAGES) + 1)
+        assert line.startswith(label, 2) and line.endswith(f"{len(job_mod.STAGES) + 1}/{len(job_mod.STAGES) + 2} 0:00:00")
+        bar_cells = line[2 + len(label):line.rindex(f"{len(job_mod.STAGES) + 1}/")].strip(" ")
+        assert len(bar_cells) >= 1 and len(line[2 + len(label):line.rindex(" 0:00:00")]) >= 20, line
+
+
+def _bar_line(label: str, *, total: int, done: int, width: int = 80) -> str:
+    """The progress bar's line for ``label`` as a ``width``-column terminal shows it."""
+    import io
+
+    from rich.console import Console
+
+    from lyapforce._progress import progress_bar
+
+    with progress_bar(total, label, show=True) as bar:
+        bar.advance(done)
+        table = bar._bar.make_tasks_table(bar._bar.tasks)
+        con = Console(width=width, file=io.StringIO(), color_system=None)
+        con.print(table)
+        return con.file.getvalue().rstrip("\n")
+
+
+def test_a_label_longer_than_the_limit_squeezes_the_count_and_time():
+    """The limit is needed: the former 66-character label cut "n/N time" at 80 columns."""
+    line = _bar_line("main job: beyond the theorem (linearised, polytopic, sampled-data)", total=11, done=3)
+    assert not line.endswith("3/11 0:00:00"), line
 
 
 def test_checks_repair_command_names_the_problem_and_runs():
@@ -527,3 +558,14 @@ def test_check_and_repair_help_says_what_happens_without_a_problem(command):
     # and that is what they do
     res = runner.invoke(app, [command, *GAINS])
     assert res.exit_code == 2 and "both --lambda-max and --phi" in res.output
+
+
+def test_the_singular_point_refusal_writes_sigma_min_as_everywhere_else(monkeypatch):
+    """σ_min(J), as bounds' summary and the report write it, not the ASCII sigma_min(J)."""
+    from lyapforce import tolerances
+
+    monkeypatch.setattr(tolerances, "SIGMA_MIN_J_THRESHOLD", 1e3)  # every configuration is "singular"
+    res = runner.invoke(app, ["bounds", "--robot", "ur5", "--samples", "0", "--no-refine", "-q"])
+    assert res.exit_code == 2, res.output
+    assert "σ_min(J) = " in res.output and "sigma_min" not in res.output
+    assert "near a singularity" in res.output and "Traceback" not in res.output
