@@ -43,6 +43,9 @@ exclude_patterns = ["_build", "**.ipynb_checkpoints", "generated/notebooks/*.py"
 templates_path = ["_templates"]
 source_suffix = {".rst": "restructuredtext", ".md": "myst-nb", ".ipynb": "myst-nb"}
 root_doc = "index"
+# Help texts name flags (--proof, --k-min): smartquotes would print them with an en dash
+# ("proven with –proof"), which cannot be pasted back into a shell.
+smartquotes = False
 
 # -- API reference: autodoc + autosummary + numpydoc, robust to docstring edits elsewhere.
 autosummary_generate = True

@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 import typer
 import typer.main
+from constant_names import constant_names
 from typer.testing import CliRunner
 
 from lyapforce import format as fmtmod
@@ -392,11 +393,11 @@ def test_json_provenance_keys_are_the_same_in_every_command():
 # --- words, not internal names ------------------------------------------------------------------
 
 def _constant_names() -> set[str]:
-    from lyapforce import campaign, synthesis
-
-    names = set()
-    for mod in (tol_mod, limits_mod, synthesis, campaign):
-        names |= {n for n in vars(mod) if re.fullmatch(r"[A-Z][A-Z0-9_]{3,}", n)}
+    """Every ALL_CAPS attribute of every lyapforce module (tests/constant_names.py)."""
+    names = set(constant_names())
+    # the modules the check began with are among them
+    for mod in (tol_mod, limits_mod):
+        assert {n for n in vars(mod) if re.fullmatch(r"[A-Z][A-Z0-9_]{3,}", n)} <= names
     return names
 
 
@@ -410,15 +411,25 @@ FAST_RUNS = [
     ["bounds", "--robot", "point", "--workspace", "-0.1:0.1,-0.1:0.1,-0.1:0.1", "--samples", "16"],
     ["validate", POINT],
 ]
+DEFAULT = str(EXAMPLES / "default.toml")
+#: The same commands on the default problem (the UR5: sampled bounds, a robot, its branches).
+DEFAULT_RUNS = [
+    ["check", DEFAULT, "--kp", "2000", "--kd", "50", "--kf", "1", "--ki", "5"],  # not certified
+    ["repair", DEFAULT, "--kp", "2000", "--kd", "50", "--kf", "1", "--ki", "5"],
+    ["bounds", DEFAULT, "--samples", "64"],
+    ["validate", DEFAULT],
+    ["derive"],
+]
 
 
-@pytest.mark.parametrize("args", FAST_RUNS, ids=lambda a: " ".join(a[:1] + a[2:4]))
+@pytest.mark.parametrize("args", FAST_RUNS + DEFAULT_RUNS,
+                         ids=lambda a: " ".join([a[0], *(Path(x).stem for x in a[1:2]), *a[2:4]]))
 @pytest.mark.parametrize("as_json", [False, True], ids=["text", "json"])
 def test_no_internal_constant_name_in_any_output(args, as_json):
-    quiet = [] if args[0] == "validate" else ["-q"]
+    quiet = [] if args[0] in ("validate", "derive") else ["-q"]
     res = runner.invoke(app, [*args, *quiet, *(["--json"] if as_json else [])])
     assert res.exit_code in (0, 1), res.output
-    found = set(re.findall(r"[A-Z][A-Z0-9_]{3,}", res.output)) & _constant_names()
+    found = set(re.findall(r"(?<![A-Za-z0-9_])[A-Z][A-Z0-9_]{3,}(?![A-Za-z0-9_])", res.output)) & _constant_names()
     assert not found, (found, res.output[:2000])
     if not as_json:  # the report's symbols x∞, f∞ in text; JSON keys stay ASCII (x_inf)
         assert not re.search(r"\b[xf]_inf\b", res.output), res.output[:2000]

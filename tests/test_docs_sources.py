@@ -106,3 +106,61 @@ def test_theory_page_text_is_prose_not_derivation_code() -> None:
     assert "dV/dt ≤ 0" in origins["(41)"]
     statements = " ".join(r["statement"] for r in lyapforce_docs.identity_rows(report))
     assert "(Q₃₈)₁₁" in statements
+
+
+def test_the_cli_reference_keeps_double_hyphens() -> None:
+    """Sphinx smartquotes would turn ``--proof`` into ``–proof`` in help text; conf.py turns it off."""
+    import ast
+
+    import typer.main
+
+    from lyapforce.cli import app
+
+    conf = ast.parse((ROOT / "docs" / "conf.py").read_text(encoding="utf-8"))
+    settings = {t.id: n.value for n in conf.body if isinstance(n, ast.Assign)
+                for t in n.targets if isinstance(t, ast.Name)}
+    assert isinstance(settings.get("smartquotes"), ast.Constant) and settings["smartquotes"].value is False
+    # the help text the reference shows as text does hold flags (so the setting matters)
+    root = typer.main.get_command(app)
+    ctx = root.context_class(root, info_name="lyapforce")
+    texts = []
+    for _path, cmd, cctx in lyapforce_docs.walk_commands(root, ctx, ("lyapforce",)):
+        texts.append(cmd.help or "")
+        texts += [rec[1] for p in cmd.get_params(cctx) if (rec := p.get_help_record(cctx)) and rec[1]]
+    text = "\n".join(texts)
+    assert len(re.findall(r"(?<!-)--[a-z]", text)) > 20
+    assert not re.search(r"–[a-z]", text)  # no en dash where a flag was meant, at the source
+
+
+def test_the_problem_file_page_and_robot_pages_name_no_internal_constant() -> None:
+    """The page's text (keys, types, defaults, ranges, descriptions) has no ALL_CAPS names,
+    no ``None``, no ``n^T`` and no ``issue N``; the robot pages say where their box comes from."""
+    from constant_names import constant_names
+
+    text = lyapforce_docs.problem_file_text()
+    found = set(re.findall(r"[A-Z][A-Z0-9_]{3,}", text)) & constant_names()
+    assert not found, found
+    assert not re.search(r"\bNone\b|\^T\b|\bissue [0-9]", text), re.findall(r".{30}(?:None|\^T|issue [0-9]).{10}", text)
+    for name in lyapforce_docs.BUILTIN_ROBOTS:
+        _box, why = lyapforce_docs._robot_box(name)
+        assert not set(re.findall(r"[A-Z][A-Z0-9_]{3,}", why)) & constant_names(), why
+
+
+def test_api_docstrings_cite_the_paper_not_the_issue_tracker() -> None:
+    """The API reference is generated from these docstrings: no "(issue 7)" in them."""
+    import inspect
+
+    import lyapforce
+
+    cited = {}
+    for name in lyapforce.__all__:
+        obj = getattr(lyapforce, name)
+        docs = [inspect.getdoc(obj) or ""]
+        if inspect.isclass(obj):
+            docs += [inspect.getdoc(m) or "" for _, m in inspect.getmembers(obj) if callable(m)]
+        hits = [m.group(0) for d in docs for m in re.finditer(r"\bissue [0-9]+", d)]
+        if hits:
+            cited[name] = hits
+    assert not cited, cited
+    job = sys.modules["lyapforce.job"]
+    assert not re.search(r"\bissue [0-9]", inspect.getdoc(job) or "")
