@@ -228,7 +228,7 @@ def test_singular_workspace_is_refused_naming_the_point() -> None:
     # 0.01 % short of the elbow singularity (σ_min ≈ 0.005 m/rad)
     qs = np.array([0.0, -0.5, -0.2367739965])
     x = 0.9999 * robot.fk(qs) + 1e-4 * np.array([0.0, 0.11, 0.09])
-    with pytest.raises(SingularWorkspaceError, match=r"sigma_min\(J\) = .* < threshold 0\.02 at x = \(0\.727"):
+    with pytest.raises(SingularWorkspaceError, match=r"σ_min\(J\) = .* < threshold 0\.02 at x = \(0\.727"):
         compute_bounds(robot, Workspace(tuple(x), tuple(x)), samples=0)
 
 
