@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 import typer
 import typer.main
+from constant_names import constant_names
 from typer.testing import CliRunner
 
 from lyapforce import format as fmtmod
@@ -128,6 +129,49 @@ def test_tune_prints_the_reports_sampled_data_sentence():
     assert f"sample period: {fmtmod.sampled_verdict_text(run.sampled, plain=True)}" in render_tune(run)
 
 
+# --- values below a stated tolerance print as 0 ---------------------------------------------------
+
+@pytest.mark.parametrize("plain", [True, False])
+def test_a_value_at_most_its_tolerance_prints_as_zero_and_says_so_on_both_sides(plain):
+    tol = tol_mod.DISPLAY_LENGTH_ATOL
+    below, above = 0.9 * tol, 1.1 * tol
+    zero = fmtmod.fmt_below(below, tol, unit="m", plain=plain)
+    assert zero.startswith("0 (below ") and zero.endswith(" m)")
+    assert zero == f"0 (below {fmtmod.fmt(tol, 2, unit='m', plain=plain)})"
+    assert fmtmod.fmt_below(-below, tol, unit="m", plain=plain) == zero
+    assert fmtmod.fmt_below(above, tol, unit="m", plain=plain) == fmtmod.fmt(above, 4, unit="m", plain=plain)
+    assert fmtmod.fmt_below(0.0, tol, unit="m", plain=plain) == "0 m"  # an exact zero needs no tolerance
+    assert fmtmod.fmt_below(None, tol, unit="m", plain=plain) == "—"
+
+
+def test_bounds_prints_a_rounding_level_coordinate_as_zero():
+    """``x = (0.3, 5.967e-16, 0.1395)`` (the issue's case) prints through format.fmt_vec."""
+    from lyapforce.bounds import Extremum, _at
+
+    e = Extremum(value=3.8, x=(0.3, 5.967e-16, 0.1395), q=(-2.449, 1e-17, 2.278))
+    text = _at(e)
+    assert "x = (0.3, 0, 0.1395) m" in text and "e-16" not in text and "e-17" not in text
+    # a coordinate well above the relative tolerance is kept
+    assert "x = (0.3, 0.001, 0.1395) m" in _at(Extremum(value=3.8, x=(0.3, 0.001, 0.1395), q=(0.0, 0.0, 0.0)))
+
+
+@pytest.mark.parametrize("command", ["simulate", "campaign"])
+def test_simulate_and_campaign_print_integrator_noise_as_zero_with_its_tolerance(command):
+    """The point model settles to ~1e-13 m: the text says 0 (below 1e-09 m); --json keeps the value."""
+    extra = ["--runs", "2", "--workers", "0"] if command == "campaign" else []
+    args = [command, POINT, "-q", "--duration", "2", *extra]
+    text = runner.invoke(app, args)
+    assert text.exit_code == 0, text.output
+    doc = json.loads(runner.invoke(app, [*args, "--json"]).stdout)
+    key = "final_tangential_error" if command == "simulate" else "worst_final_tangential_error"
+    raw = doc["metrics"][key] if command == "simulate" else doc["summary"][key]
+    assert 0 < raw <= tol_mod.DISPLAY_LENGTH_ATOL  # the case: a nonzero value at rounding level
+    label = "final tangential error" if command == "simulate" else "worst tangential error"
+    line = next(ln for ln in text.stdout.splitlines() if ln.startswith(label))
+    assert line.split(None, 3)[-1].strip() == f"0 (below {fmtmod.fmt(tol_mod.DISPLAY_LENGTH_ATOL, 2, unit='m', plain=True)})"
+    assert not re.search(r"\de-1[0-9]", text.stdout), text.stdout
+
+
 # --- one grammar ---------------------------------------------------------------------------------
 
 def test_every_analysis_command_takes_problem_and_the_same_overrides():
@@ -231,7 +275,68 @@ def test_envelope_and_simulate_share_the_gain_and_controller_flags():
              for name in ("envelope", "simulate", "check")}
     assert set(helps["envelope"]) == shared and helps["envelope"] == helps["simulate"]
     assert all(helps["envelope"][o] == helps["check"][o] for o in GAIN_FLAGS | {"--quiet"})
-    assert not BOUND_FLAGS & {o for p in cmds["envelope"].params for o in p.opts}
+
+
+def test_envelope_takes_the_bound_and_stiffness_flags_of_check_and_tune():
+    """One grammar: envelope --lambda-max/--phi/--k-min/--k-max as check and tune (same help)."""
+    cmds = _commands()
+    helps = {name: {o: p.help for p in cmds[name].params for o in p.opts if o in BOUND_FLAGS}
+             for name in ("envelope", "check", "tune")}
+    assert set(helps["envelope"]) == BOUND_FLAGS
+    assert helps["envelope"] == helps["check"] == helps["tune"]
+    args = ["envelope", POINT, "--lambda-max", "5", "--phi", "3", "--k-min", "2e4", "--k-max", "3e4",
+            "--no-confirm", "-q", "--json"]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert doc["lambda_max"] == 5.0 and doc["stiffness_range"] == [2e4, 3e4]  # the problem says 6, [1e4, 4e4]
+    bad = runner.invoke(app, ["envelope", POINT, "--lambda-max", "-1", "-q"])
+    assert bad.exit_code == 2 and "lambda_max" in bad.output and "Traceback" not in bad.output
+
+
+def test_bounds_reads_robot_and_workspace_from_a_problem_file_and_flags_override(tmp_path):
+    """``bounds PROBLEM`` bounds the problem's [robot] over its [workspace]; flags win."""
+    path = tmp_path / "robot.toml"
+    path.write_text(ROBOT_POINT.replace("[workspace]", '[workspace]\ne_max = 0.02\nbranch = "single"'))
+    res = runner.invoke(app, ["bounds", str(path), "--json", "-q"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert doc["robot"] == "point"
+    assert doc["workspace"]["lower"] == [-0.1, -0.1, -0.1] and doc["workspace"]["upper"] == [0.1, 0.1, 0.1]
+    assert doc["workspace"]["e_max"] == 0.02 and doc["workspace"]["branch"] == "single"
+    # the same box without the file needs the flags
+    flags = ["--robot", "point", "--workspace", "-0.1:0.1,-0.1:0.1,-0.1:0.1", "--e-max", "0.02"]
+    same = json.loads(runner.invoke(app, ["bounds", *flags, "--json", "-q"]).stdout)
+    assert same["lambda_max"] == doc["lambda_max"] and same["phi"] == doc["phi"]
+    # flags override the file
+    res = runner.invoke(app, ["bounds", str(path), "--workspace", "0:0.05,0:0.05,0:0.05", "--e-max", "0.01",
+                              "--json", "-q"])
+    doc = json.loads(res.stdout)
+    assert doc["workspace"]["upper"] == [0.05, 0.05, 0.05] and doc["workspace"]["e_max"] == 0.01
+
+
+def test_bounds_of_a_problem_with_method_proven_proves(tmp_path, monkeypatch):
+    from lyapforce.cli import bounds as bounds_cli
+
+    seen = {}
+    monkeypatch.setattr(bounds_cli, "_prove", lambda model, ws, *a: seen.update(robot=model.name, ws=ws))
+    path = tmp_path / "robot.toml"
+    path.write_text(ROBOT_POINT.replace("[workspace]", '[workspace]\nmethod = "proven"'))
+    res = runner.invoke(app, ["bounds", str(path), "-q"])
+    assert res.exit_code == 0, res.output
+    assert seen["robot"] == "point" and seen["ws"].upper == (0.1, 0.1, 0.1)
+    path.write_text(ROBOT_POINT)  # sampled (the default method): no proof
+    seen.clear()
+    assert runner.invoke(app, ["bounds", str(path), "-q"]).exit_code == 0 and not seen
+
+
+def test_bounds_refuses_a_problem_without_a_robot_and_says_what_to_do():
+    res = runner.invoke(app, ["bounds", POINT])
+    assert res.exit_code == 2 and "Traceback" not in res.output
+    assert "no [robot] table" in res.output and "--robot" in res.output
+    res = runner.invoke(app, ["bounds", POINT, "--robot", "point", "--workspace", "-0.1:0.1,-0.1:0.1,-0.1:0.1",
+                              "-q"])
+    assert res.exit_code == 0, res.output
 
 
 def test_override_flags_gives_the_command_one_overrides_value():
@@ -288,11 +393,11 @@ def test_json_provenance_keys_are_the_same_in_every_command():
 # --- words, not internal names ------------------------------------------------------------------
 
 def _constant_names() -> set[str]:
-    from lyapforce import campaign, synthesis
-
-    names = set()
-    for mod in (tol_mod, limits_mod, synthesis, campaign):
-        names |= {n for n in vars(mod) if re.fullmatch(r"[A-Z][A-Z0-9_]{3,}", n)}
+    """Every ALL_CAPS attribute of every lyapforce module (tests/constant_names.py)."""
+    names = set(constant_names())
+    # the modules the check began with are among them
+    for mod in (tol_mod, limits_mod):
+        assert {n for n in vars(mod) if re.fullmatch(r"[A-Z][A-Z0-9_]{3,}", n)} <= names
     return names
 
 
@@ -306,15 +411,25 @@ FAST_RUNS = [
     ["bounds", "--robot", "point", "--workspace", "-0.1:0.1,-0.1:0.1,-0.1:0.1", "--samples", "16"],
     ["validate", POINT],
 ]
+DEFAULT = str(EXAMPLES / "default.toml")
+#: The same commands on the default problem (the UR5: sampled bounds, a robot, its branches).
+DEFAULT_RUNS = [
+    ["check", DEFAULT, "--kp", "2000", "--kd", "50", "--kf", "1", "--ki", "5"],  # not certified
+    ["repair", DEFAULT, "--kp", "2000", "--kd", "50", "--kf", "1", "--ki", "5"],
+    ["bounds", DEFAULT, "--samples", "64"],
+    ["validate", DEFAULT],
+    ["derive"],
+]
 
 
-@pytest.mark.parametrize("args", FAST_RUNS, ids=lambda a: " ".join(a[:1] + a[2:4]))
+@pytest.mark.parametrize("args", FAST_RUNS + DEFAULT_RUNS,
+                         ids=lambda a: " ".join([a[0], *(Path(x).stem for x in a[1:2]), *a[2:4]]))
 @pytest.mark.parametrize("as_json", [False, True], ids=["text", "json"])
 def test_no_internal_constant_name_in_any_output(args, as_json):
-    quiet = [] if args[0] == "validate" else ["-q"]
+    quiet = [] if args[0] in ("validate", "derive") else ["-q"]
     res = runner.invoke(app, [*args, *quiet, *(["--json"] if as_json else [])])
     assert res.exit_code in (0, 1), res.output
-    found = set(re.findall(r"[A-Z][A-Z0-9_]{3,}", res.output)) & _constant_names()
+    found = set(re.findall(r"(?<![A-Za-z0-9_])[A-Z][A-Z0-9_]{3,}(?![A-Za-z0-9_])", res.output)) & _constant_names()
     assert not found, (found, res.output[:2000])
     if not as_json:  # the report's symbols x∞, f∞ in text; JSON keys stay ASCII (x_inf)
         assert not re.search(r"\b[xf]_inf\b", res.output), res.output[:2000]
@@ -392,9 +507,40 @@ def test_main_job_names_every_stage(monkeypatch):
     monkeypatch.setattr(job_mod, "progress_bar", fake_bar)
     job_mod.run_job(load_problem(POINT), show_progress=True, quick=True)
     assert seen[0] == "main job: bounds"
-    for stage in ("design", "certificate", "simulation 1/3", "campaign", "region", "beyond"):
+    for stage in ("design", "certificate", "simulations", "envelope", "campaign", "region", "beyond"):
         assert any(stage in s for s in seen), (stage, seen)
     assert all(s.startswith("main job: ") for s in seen)
+    # every label fits: "<label> <bar> n/N time" on an 80-column terminal
+    too_long = [s for s in seen if len(s) > job_mod.STAGE_LABEL_MAX]
+    assert not too_long, too_long
+    monkeypatch.undo()
+    for label in {*seen, "x" * job_mod.STAGE_LABEL_MAX}:
+        line = _bar_line(label, total=len(job_mod.STAGES) + 2, done=len(job_mod.STAGES) + 1)
+        assert line.startswith(label, 2) and line.endswith(f"{len(job_mod.STAGES) + 1}/{len(job_mod.STAGES) + 2} 0:00:00")
+        bar_cells = line[2 + len(label):line.rindex(f"{len(job_mod.STAGES) + 1}/")].strip(" ")
+        assert len(bar_cells) >= 1 and len(line[2 + len(label):line.rindex(" 0:00:00")]) >= 20, line
+
+
+def _bar_line(label: str, *, total: int, done: int, width: int = 80) -> str:
+    """The progress bar's line for ``label`` as a ``width``-column terminal shows it."""
+    import io
+
+    from rich.console import Console
+
+    from lyapforce._progress import progress_bar
+
+    with progress_bar(total, label, show=True) as bar:
+        bar.advance(done)
+        table = bar._bar.make_tasks_table(bar._bar.tasks)
+        con = Console(width=width, file=io.StringIO(), color_system=None)
+        con.print(table)
+        return con.file.getvalue().rstrip("\n")
+
+
+def test_a_label_longer_than_the_limit_squeezes_the_count_and_time():
+    """The limit is needed: the former 66-character label cut "n/N time" at 80 columns."""
+    line = _bar_line("main job: beyond the theorem (linearised, polytopic, sampled-data)", total=11, done=3)
+    assert not line.endswith("3/11 0:00:00"), line
 
 
 def test_checks_repair_command_names_the_problem_and_runs():
@@ -409,3 +555,28 @@ def test_checks_repair_command_names_the_problem_and_runs():
     fixed = runner.invoke(app, [*words[1:], "--json"])
     assert fixed.exit_code == 0, fixed.output
     assert json.loads(fixed.stdout)["certified"] is True
+
+
+@pytest.mark.parametrize("command", ["check", "repair"])
+def test_check_and_repair_help_says_what_happens_without_a_problem(command):
+    """They judge given gains: without PROBLEM they need the bound flags, not the built-in default."""
+    res = runner.invoke(app, [command, "--help"], terminal_width=200)
+    assert res.exit_code == 0
+    text = " ".join(res.output.split())
+    assert "built-in default (UR5 on a table) when omitted" not in text
+    assert "Without it no problem is assumed: give the four gains and both --lambda-max and --phi." in text
+    assert "Without PROBLEM the built-in default problem is not used" in text
+    # and that is what they do
+    res = runner.invoke(app, [command, *GAINS])
+    assert res.exit_code == 2 and "both --lambda-max and --phi" in res.output
+
+
+def test_the_singular_point_refusal_writes_sigma_min_as_everywhere_else(monkeypatch):
+    """σ_min(J), as bounds' summary and the report write it, not the ASCII sigma_min(J)."""
+    from lyapforce import tolerances
+
+    monkeypatch.setattr(tolerances, "SIGMA_MIN_J_THRESHOLD", 1e3)  # every configuration is "singular"
+    res = runner.invoke(app, ["bounds", "--robot", "ur5", "--samples", "0", "--no-refine", "-q"])
+    assert res.exit_code == 2, res.output
+    assert "σ_min(J) = " in res.output and "sigma_min" not in res.output
+    assert "near a singularity" in res.output and "Traceback" not in res.output

@@ -81,3 +81,86 @@ def test_problem_tables_are_the_problem_dataclass_fields() -> None:
 )
 def test_type_text(tp: object, text: str) -> None:
     assert lyapforce_docs._type_text(tp) == text
+
+
+#: The derivation's plain-text code, which the theory page must show in the reports' notation.
+RAW_DERIVATION_CODE = re.compile(r"\*\*|\bVdot\b|sdot|\^T\b|Q38\[|\w\*\w")
+
+
+def test_theory_page_text_is_prose_not_derivation_code() -> None:
+    """Errata notes, assumptions, origins and identity statements go through format.prose."""
+    from lyapforce._forms import derivation_report
+    from lyapforce.format import prose
+
+    report = derivation_report()
+    text = lyapforce_docs.derivation_text(report)
+    assert not RAW_DERIVATION_CODE.search(text), RAW_DERIVATION_CODE.findall(text)
+    doc = report["document"]
+    # the source does hold the code (so the check above can fail) and each row is its prose
+    raw = "\n".join(c["note"] + c["assumption"] for c in doc["equations"])
+    assert RAW_DERIVATION_CODE.search(raw)
+    notes = {r["eq"]: r["note"] for r in lyapforce_docs.errata_rows(report)}
+    assert notes["(12)"] == prose(next(c["note"] for c in doc["equations"] if c["eq"] == "12"))
+    assert "k k_I k_P²" in notes["(12)"]  # was ``determinant k*k_I*k_P**2``
+    origins = {r["eq"]: r["origin"] for r in lyapforce_docs.condition_rows(report)}
+    assert "dV/dt ≤ 0" in origins["(41)"]
+    statements = " ".join(r["statement"] for r in lyapforce_docs.identity_rows(report))
+    assert "(Q₃₈)₁₁" in statements
+
+
+def test_the_cli_reference_keeps_double_hyphens() -> None:
+    """Sphinx smartquotes would turn ``--proof`` into ``–proof`` in help text; conf.py turns it off."""
+    import ast
+
+    import typer.main
+
+    from lyapforce.cli import app
+
+    conf = ast.parse((ROOT / "docs" / "conf.py").read_text(encoding="utf-8"))
+    settings = {t.id: n.value for n in conf.body if isinstance(n, ast.Assign)
+                for t in n.targets if isinstance(t, ast.Name)}
+    assert isinstance(settings.get("smartquotes"), ast.Constant) and settings["smartquotes"].value is False
+    # the help text the reference shows as text does hold flags (so the setting matters)
+    root = typer.main.get_command(app)
+    ctx = root.context_class(root, info_name="lyapforce")
+    texts = []
+    for _path, cmd, cctx in lyapforce_docs.walk_commands(root, ctx, ("lyapforce",)):
+        texts.append(cmd.help or "")
+        texts += [rec[1] for p in cmd.get_params(cctx) if (rec := p.get_help_record(cctx)) and rec[1]]
+    text = "\n".join(texts)
+    assert len(re.findall(r"(?<!-)--[a-z]", text)) > 20
+    assert not re.search(r"–[a-z]", text)  # no en dash where a flag was meant, at the source
+
+
+def test_the_problem_file_page_and_robot_pages_name_no_internal_constant() -> None:
+    """The page's text (keys, types, defaults, ranges, descriptions) has no ALL_CAPS names,
+    no ``None``, no ``n^T`` and no ``issue N``; the robot pages say where their box comes from."""
+    from constant_names import constant_names
+
+    text = lyapforce_docs.problem_file_text()
+    found = set(re.findall(r"[A-Z][A-Z0-9_]{3,}", text)) & constant_names()
+    assert not found, found
+    assert not re.search(r"\bNone\b|\^T\b|\bissue [0-9]", text), re.findall(r".{30}(?:None|\^T|issue [0-9]).{10}", text)
+    for name in lyapforce_docs.BUILTIN_ROBOTS:
+        _box, why = lyapforce_docs._robot_box(name)
+        assert not set(re.findall(r"[A-Z][A-Z0-9_]{3,}", why)) & constant_names(), why
+
+
+def test_api_docstrings_cite_the_paper_not_the_issue_tracker() -> None:
+    """The API reference is generated from these docstrings: no "(issue 7)" in them."""
+    import inspect
+
+    import lyapforce
+
+    cited = {}
+    for name in lyapforce.__all__:
+        obj = getattr(lyapforce, name)
+        docs = [inspect.getdoc(obj) or ""]
+        if inspect.isclass(obj):
+            docs += [inspect.getdoc(m) or "" for _, m in inspect.getmembers(obj) if callable(m)]
+        hits = [m.group(0) for d in docs for m in re.finditer(r"\bissue [0-9]+", d)]
+        if hits:
+            cited[name] = hits
+    assert not cited, cited
+    job = sys.modules["lyapforce.job"]
+    assert not re.search(r"\bissue [0-9]", inspect.getdoc(job) or "")

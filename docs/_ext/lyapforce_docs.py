@@ -29,6 +29,7 @@ docstrings are parsed, as autodoc parses them.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import inspect
 import re
 import shutil
@@ -37,6 +38,7 @@ import sys
 import tempfile
 import types
 import typing
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -166,10 +168,107 @@ class CommandOutput(Directive):
 
 
 # --------------------------------------------------------------------------- theory
-def _derivation():  # noqa: ANN202 - lyapforce.symbolic.Derivation
-    from lyapforce.symbolic import derive
+@functools.lru_cache(maxsize=1)
+def _derivation_report() -> dict[str, Any]:
+    """The derivation's report, derived in this process (``derive --rebuild``), once per build."""
+    from lyapforce._forms import derivation_report
 
-    return derive()
+    return derivation_report(rebuild=True)
+
+
+def errata_rows(report: Mapping[str, Any]) -> list[dict[str, str]]:
+    """The errata table's rows: printed against derived for every equation the derivation touches.
+
+    Text (``printed``, ``derived`` when a form has no LaTeX, ``note``, ``assumption``) is in the
+    reports' notation (:func:`lyapforce.format.prose`: ``dV/dt``, ``ṡₙ²``, ``nᵀ``), never the
+    derivation's plain-text code; ``printed_latex``/``derived_latex`` are typeset as math.
+
+    Parameters
+    ----------
+    report : mapping
+        :func:`lyapforce._forms.derivation_report` (``document`` and ``latex``).
+
+    Returns
+    -------
+    list of dict
+        Keys ``eq``, ``verdict``, ``printed``, ``derived``, ``printed_latex``,
+        ``derived_latex`` (``""`` when none), ``note``, ``assumption``.
+    """
+    from lyapforce.format import prose
+
+    latex = report["latex"]["equations"]
+    rows = []
+    for c in report["document"]["equations"]:
+        printed_latex, derived_latex = latex.get(c["eq"], ("", ""))
+        rows.append({
+            "eq": f"({c['eq']})", "verdict": "agrees" if c["agrees"] else "differs",
+            "printed": prose(c["printed"]), "derived": prose(c["derived"]),
+            "printed_latex": printed_latex or "", "derived_latex": derived_latex or "",
+            "note": prose(c["note"]), "assumption": prose(c["assumption"]),
+        })
+    return rows
+
+
+def condition_rows(report: Mapping[str, Any]) -> list[dict[str, str]]:
+    """The derived conditions (41)-(43): LaTeX forms, verdict and where each comes from (prose).
+
+    Parameters
+    ----------
+    report : mapping
+        :func:`lyapforce._forms.derivation_report`.
+
+    Returns
+    -------
+    list of dict
+        Keys ``eq``, ``derived_latex``, ``printed_latex``, ``verdict``, ``origin``.
+    """
+    from lyapforce.format import prose
+
+    conds = report["document"]["conditions"]
+    return [
+        {"eq": f"({eq})", "derived_latex": cc["derived_latex"], "printed_latex": cc["printed_latex"],
+         "verdict": "agrees" if cc["agrees"] else "differs", "origin": prose(cc["origin"])}
+        for eq, cc in conds.items() if eq != "rho_window"
+    ]
+
+
+def identity_rows(report: Mapping[str, Any]) -> list[dict[str, str]]:
+    """The identities proven on the way: name, equations, statement (prose), whether it holds.
+
+    Parameters
+    ----------
+    report : mapping
+        :func:`lyapforce._forms.derivation_report`.
+
+    Returns
+    -------
+    list of dict
+        Keys ``name``, ``eqs``, ``statement``, ``holds``.
+    """
+    from lyapforce.format import prose
+
+    return [
+        {"name": p["name"], "eqs": ", ".join(f"({e})" for e in p["eqs"]), "statement": prose(p["statement"]),
+         "holds": "yes" if p["holds"] else f"no: {prose(p['residual'])}"}
+        for p in report["document"]["proofs"]
+    ]
+
+
+def derivation_text(report: Mapping[str, Any]) -> str:
+    """Every piece of text (not math) the theory page shows from the derivation, one per line.
+
+    Parameters
+    ----------
+    report : mapping
+        :func:`lyapforce._forms.derivation_report`.
+
+    Returns
+    -------
+    str
+    """
+    keys = {"printed_latex", "derived_latex"}
+    rows = errata_rows(report) + condition_rows(report) + identity_rows(report)
+    return "\n".join(v for row in rows for k, v in row.items() if k not in keys)
 
 
 class Printed(Directive):
@@ -177,12 +276,13 @@ class Printed(Directive):
 
     def run(self) -> list[nodes.Node]:
         from lyapforce import paper
+        from lyapforce.format import prose
 
         rows = []
         for eq, pe in paper.PRINTED.items():
             if pe.kind not in ("input", "definition", "assumption"):
                 continue
-            note = [_para(pe.ocr)] if pe.ocr else [_para("")]
+            note = [_para(prose(pe.ocr))] if pe.ocr else [_para("")]
             rows.append([f"({eq})", pe.kind, _para(_math(pe.latex)), note])
         return [_table(["eq", "kind", "as printed", "OCR note"], rows, [6, 10, 54, 30])]
 
@@ -191,44 +291,36 @@ class Conditions(Directive):
     """The derived sufficient conditions, their origin, the ρ window and the proven identities."""
 
     def run(self) -> list[nodes.Node]:
-        import sympy as sp
-
-        d = _derivation()
+        report = _derivation_report()
+        tex = report["latex"]
         out: list[nodes.Node] = []
-        rows = []
-        for eq, cc in d.condition_checks.items():
-            rows.append([
-                f"({eq})",
-                _para(_math(sp.latex(cc.derived))),
-                _para(_math(sp.latex(cc.printed))),
-                "agrees" if cc.agrees else "differs",
-                cc.origin,
-            ])
+        rows = [[r["eq"], _para(_math(r["derived_latex"])), _para(_math(r["printed_latex"])), r["verdict"],
+                 r["origin"]] for r in condition_rows(report)]
         out.append(_table(["eq", "derived", "printed", "verdict", "from"], rows, [6, 24, 24, 8, 38]))
-        lo = r",\ ".join(sp.latex(v) for v in d.rho_window.lower.values())
-        hi = r",\ ".join(sp.latex(v) for v in d.rho_window.upper.values())
+        lo = r",\ ".join(tex["rho_lower"].values())
+        hi = r",\ ".join(tex["rho_upper"].values())
         window = rf"\max\left({lo}\right) < \rho < \min\left({hi}\right)"
         out.append(_para("The conditions hold for some ρ exactly when the ρ window is not empty:"))
         out.append(nodes.math_block(window, window, nowrap=False, number=None))
         blocks = (
-            ("Q_{38}", d.blocks["Q38"], "the (ẋ, e) matrix of the bound (38) on V̇"),
-            (r"P_{40,xe}(\beta)", d.blocks["P40_xe"], "block 1 of (40), per eigenvalue β of B"),
-            ("P_{40,s}", d.blocks["P40_s"], "block 2 of (40), without its factor k/2"),
+            ("Q_{38}", tex["blocks"]["Q38"], "the (ẋ, e) matrix of the bound (38) on V̇"),
+            (r"P_{40,xe}(\beta)", tex["blocks"]["P40_xe"], "block 1 of (40), per eigenvalue β of B"),
+            ("P_{40,s}", tex["blocks"]["P40_s"], "block 2 of (40), without its factor k/2"),
         )
         items = nodes.bullet_list()
         for name, mat, what in blocks:
-            latex = f"{name} = {sp.latex(mat)}"
+            latex = f"{name} = {mat}"
             items += nodes.list_item("", _para(_math(latex), f": {what}."))
-        coef = rf"k(\rho k'_F - k_I) = {sp.latex(d.sdot_coefficient)}"
-        items += nodes.list_item("", _para(_math(coef), ": minus the coefficient of ṡ_n² in (36)/(38)."))
+        coef = rf"k(\rho k'_F - k_I) = {tex['sdot_coefficient']}"
+        items += nodes.list_item("", _para(_math(coef), ": minus the coefficient of ṡₙ² in (36)/(38)."))
         out += [_para("The 2×2 blocks the conditions are Schur complements of:"), items]
-        n_ok = sum(p.holds for p in d.proofs)
+        identities = identity_rows(report)
+        n_ok = sum(r["holds"] == "yes" for r in identities)
         out.append(_para(
             f"Identities proven on the way, each by reducing a residual to exactly zero "
-            f"({n_ok} of {len(d.proofs)} hold):"
+            f"({n_ok} of {len(identities)} hold):"
         ))
-        prow = [[p.name, ", ".join(f"({e})" for e in p.eqs), p.statement, "yes" if p.holds else f"no: {p.residual}"]
-                for p in d.proofs]
+        prow = [[_para(_lit(r["name"])), r["eqs"], r["statement"], r["holds"]] for r in identities]
         out.append(_table(["identity", "equations", "statement", "holds"], prow, [16, 14, 60, 10]))
         return out
 
@@ -237,18 +329,18 @@ class Errata(Directive):
     """Printed against derived, for every equation the derivation touches."""
 
     def run(self) -> list[nodes.Node]:
-        d = _derivation()
         rows = []
-        for c in d.equations:
-            printed = _para(_math(c.printed_latex)) if c.printed_latex else _para(c.printed)
-            derived = _para(_math(c.derived_latex)) if c.derived_latex else _para(c.derived)
-            note = [_para(c.note)]
-            if c.assumption:
-                note.append(_para(nodes.emphasis("assumes: ", "assumes: "), c.assumption))
-            rows.append([f"({c.eq})", "agrees" if c.agrees else "differs", printed, derived, note])
+        table_rows = errata_rows(_derivation_report())
+        for r in table_rows:
+            printed = _para(_math(r["printed_latex"])) if r["printed_latex"] else _para(r["printed"])
+            derived = _para(_math(r["derived_latex"])) if r["derived_latex"] else _para(r["derived"])
+            note = [_para(r["note"])]
+            if r["assumption"]:
+                note.append(_para(nodes.emphasis("assumes: ", "assumes: "), r["assumption"]))
+            rows.append([r["eq"], r["verdict"], printed, derived, note])
         table = _table(["eq", "verdict", "printed", "derived", "note"], rows, [6, 8, 26, 26, 34])
-        differs = [f"({c.eq})" for c in d.equations if not c.agrees]
-        summary = _para(f"{len(d.equations)} equations compared; differing from the print: "
+        differs = [r["eq"] for r in table_rows if r["verdict"] == "differs"]
+        summary = _para(f"{len(table_rows)} equations compared; differing from the print: "
                         f"{', '.join(differs) or 'none'}.")
         return [summary, table]
 
@@ -347,7 +439,7 @@ def _default_text(value: Any) -> str:
     if value is dataclasses.MISSING:
         return "required"
     if value is None:
-        return "none"
+        return "not set"
     if isinstance(value, str):
         return repr(value) if value else '""'
     if isinstance(value, tuple):
@@ -378,66 +470,115 @@ def _range_value(value: Any) -> str:
     return _default_text(value)
 
 
+def _range_text(cls: type, name: str, *, nested: bool = False) -> str:
+    """The admitted values of a key, from the range its field declares (what validation enforces)."""
+    from lyapforce.spec import Range, field_range
+
+    if nested:  # a [limits] interval: its min and max have the ranges of Range's fields
+        lo, hi = field_range(Range, "lo"), field_range(Range, "hi")
+        return f"min {lo.text()}, max {hi.text()}, min <= max" if lo and hi else ""
+    rng = field_range(cls, name)
+    return "" if rng is None else rng.text()
+
+
+def problem_file_tables() -> list[dict[str, Any]]:
+    """The problem-file reference as data: one entry per table (the top-level keys first).
+
+    Everything is read from :mod:`lyapforce.spec`: keys, types and defaults from the
+    dataclasses' fields, ranges from the fields' :class:`~lyapforce.spec.NumberRange` (the
+    statement the validators check and the JSON schema carries), descriptions from the
+    ``Parameters`` sections of their docstrings (reStructuredText).
+
+    Returns
+    -------
+    list of dict
+        Keys ``title``, ``ident``, ``intro`` (plain sentences), ``summary`` (reStructuredText
+        paragraphs) and ``rows``: dicts with ``key``, ``type``, ``default``, ``range``,
+        ``description`` (reStructuredText).
+    """
+    from numpydoc.docscrape import NumpyDocString
+
+    from lyapforce import spec
+
+    problem = spec.Problem
+    hints = typing.get_type_hints(problem)
+    docs = _param_docs(problem)
+    missing = "(not documented in the docstring)"
+    top = [f for f in dataclasses.fields(problem) if not dataclasses.is_dataclass(_strip_optional(hints[f.name]))]
+    tables = [f for f in dataclasses.fields(problem) if dataclasses.is_dataclass(_strip_optional(hints[f.name]))]
+    out = [{
+        "title": "Top-level keys", "ident": "problem-top-level",
+        "intro": [f"Every number in a problem file is finite and within ±{spec.MAGNITUDE_MAX:g}; the range "
+                  "column gives the narrower range of each key, as the validation enforces it."],
+        "summary": [],
+        "rows": [{"key": f.name, "type": _type_text(hints[f.name]), "default": _default_text(_default_of(f)),
+                  "range": "", "description": docs.get(f.name, "") or missing} for f in top],
+    }]
+    for f in tables:
+        cls = _strip_optional(hints[f.name])
+        optional = _default_of(f) is None
+        doc = NumpyDocString(inspect.getdoc(cls) or "")
+        summary = "\n".join(doc["Summary"] + [""] + doc["Extended Summary"]).strip()
+        cls_hints = typing.get_type_hints(cls)
+        nested = all(dataclasses.is_dataclass(cls_hints[g.name]) for g in dataclasses.fields(cls))
+        cls_docs = _param_docs(cls)
+        rows = []
+        for g in dataclasses.fields(cls):
+            if not g.init:
+                continue
+            tp = cls_hints.get(g.name, g.type)
+            default = _default_of(g)
+            if dataclasses.is_dataclass(tp) and nested:
+                type_text, default_text = f"interval [min, max] ({tp.__name__})", _range_value(default)
+            else:
+                type_text, default_text = _type_text(tp), _default_text(default)
+            desc = cls_docs.get(g.name, "")
+            if not desc and dataclasses.is_dataclass(tp):
+                desc = (inspect.getdoc(tp) or "").split("\n\n")[0]
+            rows.append({"key": g.name, "type": type_text, "default": default_text,
+                         "range": _range_text(cls, g.name, nested=nested and dataclasses.is_dataclass(tp)),
+                         "description": desc or missing})
+        out.append({
+            "title": f"[{f.name}]", "ident": f"problem-table-{f.name}",
+            "intro": [f"Class {cls.__module__}.{cls.__name__}; "
+                      + ("optional table." if optional else "optional table (every key has a default).")],
+            "summary": [t for t in (docs.get(f.name, ""), summary) if t],
+            "rows": rows,
+        })
+    return out
+
+
+def problem_file_text() -> str:
+    """Every piece of text the problem-file page shows, one per line (for checks without Sphinx).
+
+    Returns
+    -------
+    str
+    """
+    lines = []
+    for table in problem_file_tables():
+        lines += [table["title"], *table["intro"], *table["summary"]]
+        for row in table["rows"]:
+            lines += [str(v) for v in row.values()]
+    return "\n".join(lines)
+
+
 class ProblemFile(Directive):
     """Every table and key of a problem file, from the dataclasses of ``lyapforce.spec``."""
 
-    def _summary(self, cls: type) -> list[nodes.Node]:
-        from numpydoc.docscrape import NumpyDocString
-
-        doc = NumpyDocString(inspect.getdoc(cls) or "")
-        text = "\n".join(doc["Summary"] + [""] + doc["Extended Summary"]).strip()
-        return _parse_rst(self, text) if text else []
-
-    def _key_table(self, cls: type, *, nested: bool = False) -> nodes.table:
-        hints = typing.get_type_hints(cls)
-        docs = _param_docs(cls)
-        rows = []
-        for f in dataclasses.fields(cls):
-            if not f.init:
-                continue
-            tp = hints.get(f.name, f.type)
-            default = _default_of(f)
-            if dataclasses.is_dataclass(tp) and nested:
-                type_text = f"interval [min, max] ({tp.__name__})"
-                default_text = _range_value(default)
-            else:
-                type_text = _type_text(tp)
-                default_text = _default_text(default)
-            desc = docs.get(f.name, "")
-            if not desc and dataclasses.is_dataclass(tp):
-                desc = (inspect.getdoc(tp) or "").split("\n\n")[0]
-            cell = _parse_rst(self, desc) if desc else [_para("(not documented in the docstring)")]
-            rows.append([_para(_lit(f.name)), type_text, _para(_lit(default_text)), cell])
-        return _table(["key", "type", "default", "description (unit, range)"], rows, [14, 16, 14, 56])
-
     def run(self) -> list[nodes.Node]:
-        from lyapforce import spec
-
-        problem = spec.Problem
-        hints = typing.get_type_hints(problem)
-        docs = _param_docs(problem)
         out: list[nodes.Node] = []
-        top = [f for f in dataclasses.fields(problem) if not dataclasses.is_dataclass(_strip_optional(hints[f.name]))]
-        tables = [f for f in dataclasses.fields(problem) if dataclasses.is_dataclass(_strip_optional(hints[f.name]))]
-        sec = _section(self.state.document, "Top-level keys", "problem-top-level")
-        rows = []
-        for f in top:
-            desc = docs.get(f.name, "")
-            rows.append([_para(_lit(f.name)), _type_text(hints[f.name]), _para(_lit(_default_text(_default_of(f)))),
-                         _parse_rst(self, desc) if desc else [_para("(not documented in the docstring)")]])
-        sec += _table(["key", "type", "default", "description"], rows, [14, 16, 14, 56])
-        out.append(sec)
-        for f in tables:
-            cls = _strip_optional(hints[f.name])
-            optional = _default_of(f) is None
-            sec = _section(self.state.document, f"[{f.name}]", f"problem-table-{f.name}")
-            sec += _para(f"Class {cls.__module__}.{cls.__name__}; ",
-                         "optional table." if optional else "optional table (every key has a default).")
-            if docs.get(f.name):
-                sec += _parse_rst(self, docs[f.name])
-            sec += self._summary(cls)
-            nested = all(dataclasses.is_dataclass(typing.get_type_hints(cls)[g.name]) for g in dataclasses.fields(cls))
-            sec += self._key_table(cls, nested=nested)
+        for table in problem_file_tables():
+            sec = _section(self.state.document, table["title"], table["ident"])
+            for text in table["intro"]:
+                sec += _para(text)
+            for text in table["summary"]:
+                sec += _parse_rst(self, text)
+            rows = [[_para(_lit(r["key"])), r["type"], _para(_lit(r["default"])),
+                     _para(r["range"]) if r["range"] else _para("—" if r["type"].startswith(("number", "integer"))
+                                                                else ""),
+                     _parse_rst(self, r["description"])] for r in table["rows"]]
+            sec += _table(["key", "type", "default", "range", "description (unit)"], rows, [14, 14, 12, 12, 48])
             out.append(sec)
         return out
 
@@ -457,7 +598,8 @@ def _robot_box(name: str) -> tuple[Any, str]:
     if name in SUGGESTED_WORKSPACES:
         lo, hi = SUGGESTED_WORKSPACES[name]
         box = Workspace(lower=lo, upper=hi, e_max=ws.e_max, branch=ws.branch)
-        return box, "this model's suggested reachable box (lyapforce.robots.SUGGESTED_WORKSPACES)"
+        return box, (f"this model's reachable box, which lyapforce bounds --robot {name} uses when no "
+                     "--workspace is given")
     return ws, "the box of the built-in default problem"
 
 

@@ -18,9 +18,9 @@ from ..spec import positive_number, to_dict
 from ..status import LINEAR_SEARCH_ANY_SPD, BoundsKind, theorem_scope
 from ..workflow import problem_bounds
 from ._common import (
+    GivenGainsProblemArg,
     JsonFlag,
     Overrides,
-    ProblemArg,
     QuietFlag,
     bounds_text,
     emit_json,
@@ -51,18 +51,27 @@ CONDITION_TEXT = {
     "43": "k_P > ρ²λ_M  (V > 0, (40) ẋ/e block; the print has ρ²λ_M²)",
 }
 
+#: Said when no stiffness range is given: which k the k-scaled blocks were checked at, and why.
+PER_UNIT_STIFFNESS_NOTE = (
+    "no stiffness range given: the k-scaled blocks are checked at k = 1 N/m; k > 0 only scales "
+    "them (and (41)-(43) do not involve k), so their verdict holds for every k > 0."
+)
+
 #: Units of each condition's slack.
 SLACK_UNITS = {"41": "N·s/m", "42": "1/s", "43": "N/m"}
 
 
 
-def render_check(res: CheckResult) -> str:
+def render_check(res: CheckResult, *, per_unit_stiffness: bool = False) -> str:
     """Human-readable summary of a :class:`~lyapforce.conditions.CheckResult`.
 
     Parameters
     ----------
     res : CheckResult
         The result.
+    per_unit_stiffness : bool
+        No stiffness range was given: the k-scaled blocks were checked at k = 1 N/m, which
+        the text says with why that covers every k > 0.
 
     Returns
     -------
@@ -95,6 +104,8 @@ def render_check(res: CheckResult) -> str:
         f"certificate (numpy eigvalsh; passes when λ_min(D^(−1/2) M D^(−1/2)) ≥ {num(res.certificate.rtol)}, "
         "D = diag(M)):",
     ]
+    if per_unit_stiffness:
+        lines.append(f"  {PER_UNIT_STIFFNESS_NOTE}")
     scaled = res.certificate.scaled_eigenvalues
     for name, ev in res.certificate.eigenvalues.items():
         se = scaled.get(name)
@@ -161,7 +172,8 @@ def render_headline(  # noqa: ANN001 - lazily imported types
     res : CheckResult
         The check.
     lin : LinearizedVerdict, optional
-        The linearised verdict over the ranges (None when no stiffness range was given).
+        The linearised verdict over the ranges (None when no stiffness range was given: then
+        :func:`render_linearized` alone says how to get it).
     stiffness : (float, float), optional
         The stiffness range, N/m.
     kind : BoundsKind
@@ -179,9 +191,7 @@ def render_headline(  # noqa: ANN001 - lazily imported types
         f"  scope: {theorem_scope(kind, certified=res.certified).describe()}",
     ]
     if not res.certified:
-        if lin is None:
-            lines.append("  linearised loop: not computed (give --k-min/--k-max for its verdict over the ranges).")
-        else:
+        if lin is not None:  # without a stiffness range, the linearised paragraph says how to get it
             lines.append(
                 f"  linearised loop over the ranges: {linearized_verdict_text(lin, LINEAR_SEARCH_ANY_SPD.short(), plain=True)}"
             )
@@ -213,7 +223,7 @@ def check_json(res: CheckResult) -> dict:
 @guarded
 @override_flags()
 def check_command(
-    problem: ProblemArg = None,
+    problem: GivenGainsProblemArg = None,
     flags: Overrides = Overrides(),  # noqa: B008 - the override flags (override_flags)
     rho: Annotated[float | None, typer.Option("--rho", help="Use this ρ (1/s) instead of the rule.")] = None,
     as_json: JsonFlag = False,
@@ -223,7 +233,8 @@ def check_command(
 
     Gains: the flags, else the problem's [gains]. Bounds: --lambda-max/--phi, else the
     problem's [bounds] or those computed from its robot and workspace. Stiffness range:
-    --k-min/--k-max, else a given problem file's.
+    --k-min/--k-max, else a given problem file's. Without PROBLEM the built-in default problem
+    is not used: the flags must give the gains and both --lambda-max and --phi.
 
     Exit code: 0 when the gains are certified, 1 when they are valid input but not certified,
     2 on bad input.
@@ -262,7 +273,7 @@ def check_command(
     else:
         typer.echo(render_headline(res, lin, stiffness, kind=kind, problem=problem))
         typer.echo("")
-        typer.echo(render_check(res))
+        typer.echo(render_check(res, per_unit_stiffness=stiffness is None))
         typer.echo("")
         typer.echo(render_linearized(lin))
     if not res.certified:
