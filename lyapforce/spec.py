@@ -279,7 +279,8 @@ class NumberRange:
         lo, hi = self.minimum, self.maximum
         if (lo is not None and (v < lo or (self.exclusive and v == lo))) or (hi is not None and v > hi):
             why = f" ({self.why})" if self.why else ""
-            raise SpecError(field_name, f"must be {self.text(unit)}{why}, got {v!r}.")
+            shown = value if isinstance(value, int) and not isinstance(value, bool) else v  # -1, not -1.0
+            raise SpecError(field_name, f"must be {self.text(unit)}{why}, got {shown!r}.")
         return v
 
     def schema(self) -> dict[str, float]:

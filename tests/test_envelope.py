@@ -574,7 +574,7 @@ def test_cli_simulate_sensor_and_integral_flags():
     assert json.loads(r.stdout)["duration"] == pytest.approx(0.2)
     # A value given on the command line is named by its flag, not by the [sensor] key.
     bad = CliRunner().invoke(app, ["simulate", "examples/point_mass.toml", "--delay-samples", "-1"])
-    assert bad.exit_code == 2 and "error: --delay-samples: must be a whole number" in bad.output
+    assert bad.exit_code == 2 and "error: --delay-samples: must be >= 0, got -1." in bad.output
 
 
 # --------------------------------------------------------------------------- design requirement
