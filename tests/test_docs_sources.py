@@ -81,3 +81,19 @@ def test_problem_tables_are_the_problem_dataclass_fields() -> None:
 )
 def test_type_text(tp: object, text: str) -> None:
     assert lyapforce_docs._type_text(tp) == text
+
+
+def test_theory_linearised_paragraph_claims_only_what_the_scopes_cover() -> None:
+    # The polytopic certificate is proved for B = βI (or B aligned with n) only, and the verdict
+    # over any SPD B is a sampled search: the page must say what lyapforce.status says.
+    from lyapforce import status
+
+    text = (ROOT / "docs" / "theory.rst").read_text(encoding="utf-8")
+    start = text.index("Linearised results, for frozen B and k")
+    end = text.find("\n\n", start)
+    paragraph = " ".join(text[start:end if end >= 0 else None].split())
+    assert "every constant inertia" not in paragraph
+    assert "every *constant* inertia" not in paragraph
+    # the isotropic scope's inertia set and the search's evidence, in the scopes' own words
+    assert status.POLYTOPIC_ISOTROPIC.inertia.meaning.split(" (")[0] in paragraph
+    assert status.LINEAR_SEARCH_ANY_SPD.evidence.meaning.split("; ")[0] in paragraph
