@@ -195,6 +195,8 @@ class CampaignSummary:
         Runs whose force never settled.
     max_contact_losses : int
         Most bounces in one run.
+    runs_lost_contact : int
+        Runs that lost contact at least once (one contact loss or more).
     worst_max_penetration : float or None
         Deepest penetration, m.
     worst_run : int or None
@@ -215,6 +217,7 @@ class CampaignSummary:
     worst_settling_time: float | None
     unsettled: int
     max_contact_losses: int
+    runs_lost_contact: int
     worst_max_penetration: float | None
     worst_run: int | None
 
@@ -457,6 +460,7 @@ def summarize(runs: Sequence[CampaignRun]) -> CampaignSummary:
         worst_settling_time=_worst([m.settling_time for m in ms]),
         unsettled=sum(m.settling_time is None for m in ms),
         max_contact_losses=max((m.contact_losses for m in ms), default=0),
+        runs_lost_contact=sum(m.contact_losses >= 1 for m in ms),
         worst_max_penetration=_worst([m.max_penetration for m in ms]),
         worst_run=worst_run,
     )

@@ -78,9 +78,26 @@ def test_summary_counts_and_worst_values():
     assert sm.worst_settling_time == pytest.approx(2.5)
     assert sm.unsettled == 1
     assert sm.max_contact_losses == 1
+    assert sm.runs_lost_contact == 1
     # the criteria state the tolerances by value, in words (no constant names, issue 15 item 6)
     assert f"≤ {tol.FINAL_POSITION_ATOL:g} m" in sm.criteria
     assert f"≤ {tol.FINAL_FORCE_RTOL:g} · max(f_dn, 1 N)" in sm.criteria
+
+
+def test_summary_counts_runs_that_lost_contact_not_losses():
+    # runs_lost_contact counts runs with one loss or more; max_contact_losses is the most in one run
+    s = CampaignSample(0, 1e4, 0.0, (0.0, 0.0, -1.0), 0.0, 0.02, 0.0)
+    losses = (0, 3, 1, 0, 2)
+    runs = [
+        CampaignRun(dataclass_replace(s, index=i),
+                    dataclass_replace(_metrics(1e-6), contact_losses=n), True, 0.1)
+        for i, n in enumerate(losses)
+    ]
+    runs.append(CampaignRun(dataclass_replace(s, index=9), None, False, 0.0, error="unreachable"))
+    sm = summarize(runs)
+    assert sm.runs_lost_contact == 3
+    assert sm.max_contact_losses == 3
+    assert summarize(runs[:1]).runs_lost_contact == 0
 
 
 def dataclass_replace(obj, **kw):

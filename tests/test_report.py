@@ -103,7 +103,7 @@ def synthetic_campaign(problem, gains: Gains, peak: float = 7.25) -> CampaignRes
         runs=4, successes=3, diverged=0, errors=0, success_rate=0.75, criteria="converged",
         worst_final_force_error=2e-3, worst_final_force_rel_error=4e-4, worst_distance_to_equilibrium=1e-6,
         worst_final_tangential_error=1e-6, worst_force_overshoot=2.25, worst_settling_time=0.9,
-        unsettled=1, max_contact_losses=0, worst_max_penetration=6e-4, worst_run=3,
+        unsettled=1, max_contact_losses=0, runs_lost_contact=0, worst_max_penetration=6e-4, worst_run=3,
     )
     return CampaignResult(
         problem=problem.name, gains=gains, rho=5.125, scenario="contact", controller="paper",

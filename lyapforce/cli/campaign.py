@@ -58,6 +58,7 @@ def print_campaign(result: Any, choice: Any) -> None:
         ("worst force overshoot", num(s.worst_force_overshoot, "N", 4)),
         ("worst settling time", num(s.worst_settling_time, "s", 4) + (f" ({s.unsettled} never settled)" if s.unsettled else "")),
         ("most contact losses", str(s.max_contact_losses)),
+        ("runs that lost contact", f"{s.runs_lost_contact} of {s.runs} (at least once)"),
         ("deepest penetration", num(s.worst_max_penetration, "m", 4)),
         ("wall time", num(result.wall_time, "s", 4)),
     ]

@@ -76,6 +76,7 @@ CAMPAIGN_METRICS: tuple[tuple[str, str, str], ...] = (
     ("worst_settling_time", "settling time (runs that settled)", "s"),
     ("unsettled", "runs that never settled", ""),
     ("max_contact_losses", "contact losses in one run", ""),
+    ("runs_lost_contact", "runs that lost contact at least once", ""),
     ("worst_max_penetration", "largest penetration", "m"),
     ("diverged", "diverged runs", ""),
     ("errors", "runs that failed to start", ""),
@@ -383,7 +384,7 @@ def summary_groups(job: JobResult) -> list[dict[str, Any]]:
         sm = c.summary
         f_d = float(job.problem.task.force)
         peak = job.campaign_peak_force
-        value = f"{sm.successes} of {sm.runs} runs succeeded"
+        value = f"{sm.successes} of {sm.runs} runs succeeded; {sm.runs_lost_contact} lost contact at least once"
         if peak is not None:
             value += f"; worst peak force {fmt(peak)} N{_ratio(peak, f_d)}"
         if sm.worst_force_overshoot is not None:
