@@ -132,7 +132,7 @@ from .errors import (
     SpecError,
 )
 from .robots import PinocchioRobot, PointRobot, Robot
-from .spec import PlantBounds, Workspace
+from .spec import PlantBounds, Workspace, to_dict
 from .status import BoundsKind
 
 __all__ = [
@@ -184,8 +184,9 @@ class ProvenBounds:
         The sampled estimate of :func:`lyapforce.bounds.compute_bounds` (None when it
         was not run or refused the box).
     attained_lambda_min, attained_lambda_max, attained_phi, attained_sigma_min_J : float
-        The most extreme value actually found at a point of the box (the sampled
-        estimate or a box centre of the proof), which the proven bound must bracket.
+        The most extreme value actually found at a point of the box on this branch (the
+        sampled estimate or a box centre of the proof), which the proven bound must bracket
+        (for ``branch="worst"``, the worst over the branches).
     gap_lambda_min, gap_lambda_max, gap_phi, gap_sigma_min_J : float
         Relative gap between proven and attained values, ``|proven − attained| / attained``.
     kind : str
@@ -208,6 +209,9 @@ class ProvenBounds:
     worst_boxes : dict
         For each quantity, the ``(lower, upper)`` corners of the box that sets it, in the
         search's coordinates (``coordinates``).
+    extreme_branches : dict
+        For each quantity (``lambda_min``, ``lambda_max``, ``phi``, ``sigma_min_J``), the IK
+        branch whose box sets it (for ``branch="worst"``, the branch of the worst case).
     coordinates : str
         ``"joint"`` (rad or m: the search ran over joint boxes) or ``"operational"`` (m).
     face_pieces : int
@@ -246,10 +250,27 @@ class ProvenBounds:
     error_ball_inside: bool | None = None
     kind: str = PROVEN
     worst_boxes: dict[str, tuple[Vec3, Vec3]] = field(default_factory=dict)
+    extreme_branches: dict[str, str] = field(default_factory=dict)
     coordinates: str = "joint"
     face_pieces: int = 0
     branches: tuple[ProvenBounds, ...] = ()
     notes: tuple[str, ...] = ()
+
+    def document(self) -> dict:
+        """The result as JSON-ready data (``bounds --proof --json``).
+
+        The fields of :func:`~lyapforce.spec.to_dict`, each entry of ``branches`` also named
+        by ``name`` (as the sampled :class:`~lyapforce.bounds.BranchBounds` are), so that both
+        kinds of bounds list their branches the same way.
+
+        Returns
+        -------
+        dict
+        """
+        doc = to_dict(self)
+        for entry in doc["branches"]:
+            entry["name"] = entry["branch"]
+        return doc
 
     @property
     def within_tol(self) -> bool:
@@ -1104,9 +1125,12 @@ def proven_bounds(
         The box in the base frame, m.
     branch : str, optional
         IK branch, as :meth:`lyapforce.robots.Robot.ik` names it (default
-        ``workspace.branch``). ``"worst"`` proves every branch the robot's IK reaches at the
-        box centre and returns the worst case (smallest λ_m and σ_min(J), largest λ_M and
-        Φ), with the per-branch results in ``branches``.
+        ``workspace.branch``). ``"worst"`` proves every branch that reaches the whole box,
+        as :func:`lyapforce.bounds.compute_bounds` defines it (found by the IK at the box
+        centre; a branch the sampled estimate finds out of reach at a point of the box is left
+        out, and said so), each proved to reach every point of it, and returns the worst case
+        (smallest λ_m and σ_min(J), largest λ_M and Φ), with the per-branch results (each with
+        its own attained values and gaps) in ``branches``.
     e_max : float, optional
         Error radius of (28), m (default ``workspace.e_max``); ``Φ = e_max φ``.
     x_inf : (3,) array, optional
@@ -1197,7 +1221,10 @@ def proven_bounds(
         )
 
     notes: list[str] = []
-    att = _Attained()
+    # ``att`` is what the stopping rule counts as attained (``attained`` included); ``own`` is
+    # what this branch itself attained (its sampled estimate and box centres), which the
+    # result reports with its gaps.
+    att, own = _Attained(), _Attained()
     if sampled is None and run_sampled:
         try:
             sampled = compute_bounds(robot, ws, show_progress=False)
@@ -1208,13 +1235,15 @@ def proven_bounds(
         # raw attained values (before any safety factor), φ per unit error
         s_em = sampled.workspace.e_max if sampled.workspace is not None else em
         sf = sampled.safety_factor
-        att.update(
+        seen = (
             sampled.lambda_min_at.value if sampled.lambda_min_at is not None
             else (sampled.lambda_min * sf if sampled.lambda_min is not None else math.inf),
             sampled.lambda_max_at.value if sampled.lambda_max_at is not None else sampled.lambda_max / sf,
             (sampled.phi_at.value if sampled.phi_at is not None else sampled.phi / sf) / s_em,
             sampled.sigma_min_J if sampled.sigma_min_J is not None else math.inf,
         )
+        att.update(*seen)
+        own.update(*seen)
 
     if attained is not None:
         floor = [float(v) for v in attained]
@@ -1247,6 +1276,7 @@ def proven_bounds(
             b.sigma_centre = sg
             b.centre_inside = True
             att.update(float(w[0]), float(w[-1]), 0.0, sg)
+            own.update(float(w[0]), float(w[-1]), 0.0, sg)
 
     def attain_phi(b: _Box) -> float:
         """φ at the box centre (computed once), recorded as attained when the centre is in W."""
@@ -1258,6 +1288,7 @@ def proven_bounds(
                 b.phi_centre, b.phi_dir = _phi_ascent(b.dB_centre, b.phi_dir)
             if b.centre_inside:
                 att.phi = max(att.phi, b.phi_centre)
+                own.phi = max(own.phi, b.phi_centre)
         return b.phi_centre
 
     def evaluate(b: _Box) -> bool:
@@ -1327,7 +1358,7 @@ def proven_bounds(
     def partial(boxes: list[_Box]) -> ProvenBounds | None:
         if not boxes or any(b.enc is None for b in boxes) or not att.known:
             return None
-        return _result(boxes, att, robot, br, ws, em, tol, count, t0, sampled, xi, ball_inside,
+        return _result(boxes, own, robot, br, ws, em, tol, count, t0, sampled, xi, ball_inside,
                        notes, plant)
 
     def refuse_singular(b: _Box) -> ProofSingularError:
@@ -1393,7 +1424,7 @@ def proven_bounds(
     for b in done:
         if not (b.enc is not None and b.sigma > 0.0):
             raise refuse_singular(b)
-    return _result(done, att, robot, br, ws, em, tol, count, t0, sampled, xi, ball_inside, notes, plant)
+    return _result(done, own, robot, br, ws, em, tol, count, t0, sampled, xi, ball_inside, notes, plant)
 
 
 def _branches_at(robot: PinocchioRobot, x: np.ndarray) -> list[str]:
@@ -1448,7 +1479,16 @@ def _worst_over_branches(
             f"proved (branches proved: {done}); {BUDGET_HINT}."
         )
 
-    floor = _worst_attained(robot, ws, em) if run_sampled else None
+    floor, unreachable = _worst_attained(robot, ws, em) if run_sampled else (None, ())
+    # The same worst case as the sampled estimate's: every branch that reaches the whole box
+    # (a branch with a sampled point out of reach is left out, and said so).
+    missed = [b for b in names if b in unreachable]
+    names = [b for b in names if b not in unreachable]
+    if not names:
+        raise ProofCoverageError(
+            f"{robot.name}: no IK branch reaches every point of the box {list(ws.lower)} .. "
+            f"{list(ws.upper)} m ({', '.join(missed)} miss sampled points); shrink or move the box."
+        )
     n_workers = _branch_workers(workers, len(names))
     budget_out: list[tuple[str, str, ProvenBounds | None]] = []
     if n_workers > 1:
@@ -1480,7 +1520,7 @@ def _worst_over_branches(
                 f"bound was within {100 * tol:g} % of the attained value (best so far, {best})."
             )
             if all(p is not None for p in partials):
-                combined = _worst_case(parts + partials, names, ws, t0)  # type: ignore[operator]
+                combined = _worst_case(parts + partials, names, ws, t0, missed)  # type: ignore[operator]
                 order = {b: k for k, b in enumerate(names)}
                 combined = dataclasses.replace(
                     combined, branches=tuple(sorted(combined.branches, key=lambda p: order[p.branch]))
@@ -1502,29 +1542,44 @@ def _worst_over_branches(
         except ProofBudgetError as exc:
             raise not_proved(f"branch {b}: {exc}") from None
 
-    return _worst_case(parts, names, ws, t0)
+    return _worst_case(parts, names, ws, t0, missed)
 
 
-def _worst_attained(robot: Robot, ws: Workspace, em: float) -> tuple[float, float, float, float] | None:
+def _worst_attained(
+    robot: Robot, ws: Workspace, em: float
+) -> tuple[tuple[float, float, float, float] | None, tuple[str, ...]]:
     """The worst case's sampled extremes ``(λ_m, λ_M, φ, σ_min)`` over every branch (None if refused).
 
-    Only a stopping rule for the branch proofs (see :func:`proven_bounds`' ``attained``).
+    The extremes are only a stopping rule for the branch proofs (see :func:`proven_bounds`'
+    ``attained``); second, the branches the estimate found not to reach the whole box.
     """
     try:
         s = compute_bounds(robot, dataclasses.replace(ws, branch=WORST, e_max=em), show_progress=False)
-    except SingularWorkspaceError:
-        return None
+    except SingularWorkspaceError:  # UnreachableWorkspaceError included: no branch reaches it
+        return None, ()
     vals = (s.lambda_min_at.value if s.lambda_min_at is not None else s.lambda_min,
             s.lambda_max_at.value if s.lambda_max_at is not None else s.lambda_max,
             (s.phi_at.value if s.phi_at is not None else s.phi) / em,
             s.sigma_min_J)
     if any(v is None or not (math.isfinite(v) and v > 0) for v in vals):
-        return None
-    return tuple(float(v) for v in vals)  # type: ignore[return-value]
+        return None, s.unreachable_branches
+    return tuple(float(v) for v in vals), s.unreachable_branches  # type: ignore[return-value]
 
 
-def _worst_case(parts: list[ProvenBounds], names: Sequence[str], ws: Workspace, t0: float) -> ProvenBounds:
-    """The worst case over the branch results ``parts`` (one per branch of ``names``)."""
+def _worst_case(
+    parts: list[ProvenBounds], names: Sequence[str], ws: Workspace, t0: float,
+    missed: Sequence[str] = (),
+) -> ProvenBounds:
+    """The worst case over the branch results ``parts`` (one per branch of ``names``).
+
+    ``missed``: branches reached at the box centre that the sampled estimate found not to
+    reach the whole box, left out (as :func:`lyapforce.bounds.compute_bounds` leaves them out).
+    """
+    missed_notes = (
+        [f"branches {', '.join(missed)} do not reach the whole box within the joint limits (a "
+         "sampled point of the box has no inverse-kinematics solution on them) and are left out "
+         "of the worst case"] if missed else []
+    )
 
     def pick(key: str, worst: str) -> ProvenBounds:
         f = min if worst == "min" else max
@@ -1564,12 +1619,16 @@ def _worst_case(parts: list[ProvenBounds], names: Sequence[str], ws: Workspace, 
             "lambda_min": pm.worst_boxes["lambda_min"], "lambda_max": pM.worst_boxes["lambda_max"],
             "phi": pp.worst_boxes["phi"], "sigma_min_J": ps.worst_boxes["sigma_min_J"],
         },
+        extreme_branches={"lambda_min": pm.branch, "lambda_max": pM.branch, "phi": pp.branch,
+                          "sigma_min_J": ps.branch},
         face_pieces=sum(p.face_pieces for p in parts),
         branches=tuple(parts),
         notes=(
-            f"worst case over the branches {', '.join(names)} (those reached at the box centre): "
-            f"lambda_min from {pm.branch}, lambda_max from {pM.branch}, phi from {pp.branch}, "
-            f"sigma_min_J from {ps.branch}",
+            f"worst case over the branches {', '.join(names)}, every branch that reaches the whole "
+            "box (found by the inverse kinematics at the box centre, each proved to reach every "
+            f"point of the box): λ_m from {pm.branch}, λ_M from {pM.branch}, Φ from {pp.branch}, "
+            f"σ_min(J) from {ps.branch}",
+            *missed_notes,
         ),
     )
 
@@ -1685,6 +1744,7 @@ def _result(
             "phi": corners(bp),
             "sigma_min_J": corners(bs),
         },
+        extreme_branches={q: branch for q in ("lambda_min", "lambda_max", "phi", "sigma_min_J")},
         coordinates=plant.coordinates,
         face_pieces=plant.face_pieces,
         notes=tuple(notes),

@@ -418,6 +418,28 @@ def test_worst_branch_dominates_every_branch(arms):
     for b in p.branches:
         dense = _dense_sample(robot, dataclasses.replace(ws, branch=b.branch), 40)
         _assert_encloses(p, dense["lam_min"], dense["lam_max"], dense["phi"], dense["sigma"])
+        # each branch carries what it attained itself, which its own proof must bracket (the
+        # worst case's attained values, copied in, once showed a proven λ_m above "attained")
+        assert b.lambda_min <= b.attained_lambda_min and b.lambda_max >= b.attained_lambda_max
+        assert b.phi >= b.attained_phi and b.sigma_min_J <= b.attained_sigma_min_J
+        assert b.gap_lambda_min == pytest.approx((b.attained_lambda_min - b.lambda_min) / b.attained_lambda_min)
+        assert b.gap_lambda_max == pytest.approx((b.lambda_max - b.attained_lambda_max) / b.attained_lambda_max)
+        assert set(b.extreme_branches.values()) == {b.branch}
+        # the corners of the box setting each extreme hold a configuration of this branch
+        for lo_q, hi_q in b.worst_boxes.values():
+            assert robot.branch_of(0.5 * (np.asarray(lo_q) + np.asarray(hi_q))) == b.branch
+    assert p.attained_lambda_min == min(b.attained_lambda_min for b in p.branches)
+    assert p.attained_lambda_max == max(b.attained_lambda_max for b in p.branches)
+    by = {b.branch: b for b in p.branches}
+    for key in ("lambda_min", "lambda_max", "phi", "sigma_min_J"):
+        assert getattr(by[p.extreme_branches[key]], key) == getattr(p, key)
+        assert p.worst_boxes[key] == by[p.extreme_branches[key]].worst_boxes[key]
+    note = p.notes[0]
+    assert "λ_m from" in note and "σ_min(J) from" in note and "lambda_min" not in note
+    assert "every branch that reaches the whole box" in note
+    doc = p.document()
+    assert [e["name"] for e in doc["branches"]] == [b.branch for b in p.branches]
+    assert [e["attained_lambda_min"] for e in doc["branches"]] == [b.attained_lambda_min for b in p.branches]
 
 
 def test_worst_case_budget_out_claims_no_bounds(arms):

@@ -34,7 +34,7 @@ from ..bounds import DEFAULT_SAMPLES, compute_bounds
 from ..errors import ProofBudgetError, SingularWorkspaceError, SpecError
 from ..limits import check_samples
 from ..robots import ARM_BRANCHES, SUGGESTED_WORKSPACES, WORST_BRANCH, Robot, load_robot
-from ..spec import RobotSpec, Workspace, default_problem, to_dict, validate_branch
+from ..spec import RobotSpec, Workspace, default_problem, validate_branch
 from ._common import emit_json, fail, guarded
 
 __all__ = [
@@ -296,7 +296,7 @@ def _prove(
     except ProofBudgetError as exc:
         # Valid proven bounds, looser than asked: reported as such, never as a full proof.
         if as_json and exc.partial is not None:
-            doc = to_dict(exc.partial)
+            doc = exc.partial.document()
             doc.update(complete=False, error=str(exc))
             emit_json(doc)
         from ..proof import BUDGET_HINT
@@ -305,7 +305,7 @@ def _prove(
         fail(text, EXIT_PROOF_INCOMPLETE)
         return
     if as_json:
-        doc = to_dict(result)
+        doc = result.document()
         doc["complete"] = True
         emit_json(doc)
     else:
