@@ -30,7 +30,15 @@ from lyapforce.campaign import (
     Uncertainty,
 )
 from lyapforce.conditions import check
-from lyapforce.job import Beyond, DerivationSummary, JobResult, RegionGrid, Run, collect_versions
+from lyapforce.job import (
+    Beyond,
+    DerivationSummary,
+    JobResult,
+    RegionGrid,
+    Run,
+    collect_versions,
+    job_document,
+)
 from lyapforce.linear import LinearizedVerdict, RegionComparison
 from lyapforce.plots import Trace
 from lyapforce.polytopic import PolytopicCertificate
@@ -587,6 +595,9 @@ def test_summary_shows_peak_force_and_says_converged_only_when_it_did(tmp_path: 
     runs = list(base.runs)
     runs[1] = dataclasses.replace(runs[1], summary=dataclasses.replace(runs[1].summary, metrics=bounced))
     campaign = synthetic_campaign(base.problem, base.design.gains, peak=218.0)
+    campaign = dataclasses.replace(
+        campaign, summary=dataclasses.replace(campaign.summary, max_contact_losses=2, runs_lost_contact=3)
+    )
     job = dataclasses.replace(base, runs=tuple(runs), campaign=campaign)
     outcome = run_outcome(job.runs[1])
     assert outcome.startswith("did not converge within the run; lost contact 2 times (0.625 s out of contact)")
@@ -596,9 +607,13 @@ def test_summary_shows_peak_force_and_says_converged_only_when_it_did(tmp_path: 
     assert "full compensation (9)+(11) did not converge within the run; lost contact 2 times" in sims
     assert "converged to x∞ and f_d" in sims  # the other runs, which did converge (made-up)
     assert "worst peak force 218 N (43.6 × f_d)" in sims
+    # how many runs lost contact, not only the most losses in one run
+    assert "3 of 4 runs succeeded; 3 lost contact at least once; worst peak force" in sims
     pdf_text = re.sub(r"\s+", " ", _pdf_text(render_pdf(job)))
     assert "lost contact 2 times (0.625 s out of contact)" in pdf_text
     assert "worst peak force 218 N" in pdf_text
+    assert "3 lost contact at least once" in pdf_text
+    assert job_document(job)["campaign"]["summary"]["runs_lost_contact"] == 3
 
 
 def test_not_certified_summary_gives_the_linearised_verdict_and_the_repair_command(job: JobResult):
