@@ -227,3 +227,30 @@ def test_bound_flags_override_the_problem_files_bounds():
     doc = json.loads(res.stdout)
     assert doc["check"]["bounds"]["lambda_max"] == 7.5 and doc["check"]["bounds"]["phi"] == 3.0
     assert doc["check"]["bounds"]["lambda_min"] == 2.0  # the problem's, not overridden
+
+
+def test_check_problem_headline_shows_the_guaranteed_region():
+    """``check PROBLEM.toml --kp …``, certified: the headline gives the region of initial errors
+    and speeds lyapforce.attraction guarantees, as tune's does; not certified, none."""
+    import dataclasses
+
+    from lyapforce.attraction import region_of_attraction
+    from lyapforce.spec import Workspace, load_problem
+    from lyapforce.workflow import problem_bounds
+
+    res = run(["check", POINT, *GOOD, "-q"])
+    assert res.exit_code == 0, res.output
+    head = res.stdout.split("\n\n")[0]
+    problem = load_problem(POINT)
+    plant = problem_bounds(problem, show_progress=False).plant
+    gains = Gains(kp=2000.0, kd=200.0, kf=1.0, ki=5.0)
+    # no [workspace] in this file: Φ is over the default error radius
+    assert problem.workspace is None
+    e_max = next(f.default for f in dataclasses.fields(Workspace) if f.name == "e_max")
+    roa = region_of_attraction(gains, plant, problem.environment, e_max, task=problem.task)
+    line = next(s for s in head.splitlines() if s.strip().startswith("guaranteed region"))
+    assert f"‖e‖ ≤ e_max = {e_max:g} m" in line
+    assert f"‖e(0)‖ ≤ {roa.guaranteed_error:.6g} m at rest" in line
+    assert f"‖ẋ(0)‖ ≤ {roa.guaranteed_speed:.6g} m/s" in line
+    bad = run(["check", POINT, *BAD, "-q"])
+    assert bad.exit_code == 1 and "guaranteed region" not in bad.stdout

@@ -120,7 +120,10 @@ def test_tune_with_report_says_where_the_simulations_are(tmp_path, monkeypatch):
     out = tmp_path / "rep"
 
     def fake_report(run, out_dir, **_kw):  # the job's simulations are not what is tested here
-        return ReportFiles(html=Path(out_dir) / "report.html", pdf=Path(out_dir) / "report.pdf")
+        return ReportFiles(html=Path(out_dir) / "report.html", pdf=Path(out_dir) / "report.pdf"), fake_job
+
+    monkeypatch.setattr(tune_cli, "render_simulations", lambda job: "(c) What the simulations showed: …")
+    fake_job = None
 
     monkeypatch.setattr(tune_cli, "write_tune_report", fake_report)
     res = runner.invoke(app, ["tune", str(POINT), "--report", str(out), "-q"])

@@ -27,8 +27,8 @@ def test_report_uses_the_design_tune_printed(tmp_path, monkeypatch):
     monkeypatch.setattr(workflow, "tune", lambda *a, **k: calls.append("tune"))
     monkeypatch.setattr(sampled, "tune_sampled", lambda *a, **k: calls.append("tune_sampled"))
     monkeypatch.setattr(workflow, "plant_bounds_for", lambda *a, **k: calls.append("bounds"))
-    files = write_tune_report(run, tmp_path / "rep", problem_file=POINT, quiet=True, quick=True)
-    assert calls == []
+    files, job = write_tune_report(run, tmp_path / "rep", problem_file=POINT, quiet=True, quick=True)
+    assert calls == [] and job.design.gains == run.gains
     html = files.html.read_text(encoding="utf-8")
     assert f"{run.gains.kp:.4g}" in html
     assert f"lyapforce tune {POINT} --report {tmp_path / 'rep'}" in html
@@ -116,3 +116,46 @@ def test_tune_json_carries_the_scope_of_its_verdict_and_decay_rate():
         "loop": "linearised", "inertia": "any SPD", "parameters": "frozen", "time": "continuous",
         "evidence": "sampled search", "bounds": None, "contact": "permanent",
     }
+
+
+def test_tune_report_prints_what_the_simulations_showed(tmp_path, monkeypatch):
+    """After the job, ``tune --report`` prints each run's outcome (converged or not, contact
+    losses, peak force and overshoot × f_d) and the campaign's worst, in the report's words."""
+    import re
+
+    import lyapforce.cli.tune as tune_cli
+    from lyapforce.report.wording import run_label
+
+    real, jobs = tune_cli.write_tune_report, []
+
+    def quick(run, out_dir, **kw):  # noqa: ANN001, ANN202 - the job in quick mode (fast)
+        files, job = real(run, out_dir, **{**kw, "quick": True})
+        jobs.append(job)
+        return files, job
+
+    monkeypatch.setattr(tune_cli, "write_tune_report", quick)
+    res = runner.invoke(app, ["tune", str(POINT), "--report", str(tmp_path / "rep"), "-q"])
+    assert res.exit_code == 0, res.output
+    (job,) = jobs
+    text = res.stdout[res.stdout.index("(c) What the simulations showed:"):]
+    f_d = float(job.problem.task.force)
+    assert job.runs
+    for r in job.runs:
+        line = next(s for s in text.splitlines() if s.strip().startswith(f"simulation: {run_label(r)}:"))
+        assert ("converged to x∞ and f_d" in line) is r.converged
+        assert ("lost contact" in line) is (r.metrics.contact_losses > 0)
+        # the printed peak is the run's metric (4 digits); the stored trace (a subsample of the
+        # run) never exceeds it
+        m = re.search(r"peak force ([0-9.]+) N \(([0-9.]+) × f_d\)", line)
+        assert m is not None, line
+        peak = r.metrics.peak_force
+        assert float(m.group(1)) == pytest.approx(peak, rel=1e-3)
+        assert float(m.group(2)) == pytest.approx(peak / f_d, rel=1e-3)
+        assert float(max(r.trace.force)) <= peak * (1 + 1e-12)
+        assert re.search(r"overshoot [0-9.]+ N \([0-9.]+ × f_d\)", line)
+    sm = job.campaign.summary
+    line = next(s for s in text.splitlines() if s.strip().startswith("campaign over sampled uncertainty:"))
+    assert f"{sm.successes} of {sm.runs} runs succeeded; {sm.runs_lost_contact} lost contact at least once" in line
+    assert "worst peak force" in line and "worst overshoot" in line
+    m = re.search(r"worst peak force ([0-9.]+) N", line)
+    assert float(m.group(1)) == pytest.approx(job.campaign_peak_force, rel=1e-3)

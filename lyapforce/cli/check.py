@@ -152,7 +152,8 @@ def repair_command_line(
 
 
 def render_headline(  # noqa: ANN001 - lazily imported types
-    res: CheckResult, lin=None, stiffness=None, *, kind: BoundsKind = BoundsKind.GIVEN, problem: Path | None = None
+    res: CheckResult, lin=None, stiffness=None, *, kind: BoundsKind = BoundsKind.GIVEN, problem: Path | None = None,
+    region=None,
 ) -> str:
     """The verdict with its scope and, when not certified, what the linearised loop does and how to repair.
 
@@ -168,6 +169,9 @@ def render_headline(  # noqa: ANN001 - lazily imported types
         How the bounds were obtained (the verdict's scope depends on it).
     problem : Path, optional
         The problem file given to ``check`` (for the repair command).
+    region : (RegionOfAttraction, float), optional
+        The guaranteed region of initial conditions and its e_max, m
+        (:func:`lyapforce.cli.tune.problem_region`), shown when certified.
 
     Returns
     -------
@@ -178,6 +182,10 @@ def render_headline(  # noqa: ANN001 - lazily imported types
         f"verdict: {verdict} (exit code {EXIT_CERTIFIED if res.certified else EXIT_NOT_CERTIFIED})",
         f"  scope: {theorem_scope(kind, certified=res.certified).describe()}",
     ]
+    if res.certified and region is not None:
+        from .tune import region_line
+
+        lines.append(region_line(*region))
     if not res.certified:
         if lin is None:
             lines.append("  linearised loop: not computed (give --k-min/--k-max for its verdict over the ranges).")
@@ -260,7 +268,12 @@ def check_command(
             doc["repair_command"] = repair_command_line(res, stiffness, problem)
         emit_json(doc)
     else:
-        typer.echo(render_headline(res, lin, stiffness, kind=kind, problem=problem))
+        region = None
+        if problem is not None and res.certified:  # the problem file gives the task and e_max
+            from .tune import problem_region
+
+            region = problem_region(prob, gains, bounds)
+        typer.echo(render_headline(res, lin, stiffness, kind=kind, problem=problem, region=region))
         typer.echo("")
         typer.echo(render_check(res))
         typer.echo("")

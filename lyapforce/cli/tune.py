@@ -36,8 +36,9 @@ from ._common import (
     stage,
 )
 
-__all__ = ["register", "render_tune", "render_headline", "guaranteed_region", "tune_command", "tune_json",
-           "write_tune_report", "write_job_folder", "check_report_dir", "REPORT_JSON"]
+__all__ = ["register", "render_tune", "render_headline", "guaranteed_region", "problem_region", "region_line",
+           "render_simulations", "tune_command", "tune_json", "write_tune_report", "write_job_folder",
+           "check_report_dir", "REPORT_JSON"]
 
 #: File name of the machine-readable job result written beside the HTML and PDF reports.
 REPORT_JSON = "report.json"
@@ -74,10 +75,7 @@ def render_headline(run: Design, roa=None, e_max: float | None = None, report: P
         f"verdict: {'CERTIFIED' if run.certified else 'NOT certified'} — {scope.describe()}",
     ]
     if roa is not None:
-        lines.append(
-            f"  guaranteed region (from V (29), ‖e‖ ≤ e_max = {num(e_max)} m): "
-            + guaranteed_region_text(roa, plain=True)
-        )
+        lines.append(region_line(roa, e_max))
     lines.append(
         "  assumptions: contact permanent, force integral starting at zero, B varying within the "
         f"bounds ({run.bounds.kind}), continuous-time theorem"
@@ -93,13 +91,39 @@ def render_headline(run: Design, roa=None, e_max: float | None = None, report: P
     return "\n".join(lines)
 
 
-def guaranteed_region(run: Design):  # noqa: ANN201 - RegionOfAttraction or None
-    """The region of attraction of a certified design, or None (not certified, or no ρ window).
+def region_line(roa, e_max: float | None) -> str:  # noqa: ANN001 - RegionOfAttraction
+    """The headline's line on the guaranteed region of initial errors and speeds (tune, check).
 
     Parameters
     ----------
-    run : Design
-        The design.
+    roa : RegionOfAttraction
+        :func:`lyapforce.attraction.region_of_attraction`.
+    e_max : float
+        The error radius over which Φ holds, m.
+
+    Returns
+    -------
+    str
+    """
+    return (
+        f"  guaranteed region (from V (29), ‖e‖ ≤ e_max = {num(e_max)} m): "
+        + guaranteed_region_text(roa, plain=True)
+    )
+
+
+def problem_region(problem, gains, plant):  # noqa: ANN001, ANN201 - Problem, Gains, PlantBounds
+    """The region of attraction of ``gains`` on ``problem`` under ``plant``, or None.
+
+    None when the gains have no ρ window (not certified) under the bounds.
+
+    Parameters
+    ----------
+    problem : Problem
+        Its environment (stiffness range), task and workspace (e_max).
+    gains : Gains
+        The gains.
+    plant : PlantBounds
+        λ_M and Φ, kg.
 
     Returns
     -------
@@ -112,12 +136,51 @@ def guaranteed_region(run: Design):  # noqa: ANN201 - RegionOfAttraction or None
     from ..errors import LyapforceError
     from ..spec import Workspace
 
-    ws = run.problem.workspace
+    ws = problem.workspace
     e_max = float(next(f.default for f in dataclasses.fields(Workspace) if f.name == "e_max")) if ws is None else float(ws.e_max)
     try:
-        return region_of_attraction(run.gains, run.plant, run.problem.environment, e_max, task=run.problem.task), e_max
+        return region_of_attraction(gains, plant, problem.environment, e_max, task=problem.task), e_max
     except LyapforceError:
         return None
+
+
+def guaranteed_region(run: Design):  # noqa: ANN201 - RegionOfAttraction or None
+    """The region of attraction of a certified design, or None (not certified, or no ρ window).
+
+    Parameters
+    ----------
+    run : Design
+        The design.
+
+    Returns
+    -------
+    (RegionOfAttraction, float) or None
+        The region and the e_max (m) it was computed for (:func:`problem_region`).
+    """
+    return problem_region(run.problem, run.gains, run.plant)
+
+
+def render_simulations(job) -> str:  # noqa: ANN001 - JobResult, imported lazily
+    """What the job's simulations showed, as the report's summary says it (group (c)).
+
+    Per run: converged or not, contact losses, peak contact force and overshoot (× f_d); the
+    campaign's successes, runs that lost contact, worst peak and worst overshoot.
+
+    Parameters
+    ----------
+    job : JobResult
+        The main job's result.
+
+    Returns
+    -------
+    str
+    """
+    from ..report.wording import summary_groups
+
+    group = next((g for g in summary_groups(job) if g["id"] == "simulation"), None)
+    if group is None:
+        return ""
+    return "\n".join([f"{group['title']}:", *(f"  {r['label']}: {r['value']}" for r in group["rows"])])
 
 
 def render_tune(run: Design, region=None, report: Path | None = None) -> str:  # noqa: ANN001
@@ -226,7 +289,10 @@ def tune_command(
     else:
         typer.echo(render_tune(run, guaranteed_region(run), report))
     if report is not None:
-        files = write_tune_report(run, report, problem_file=problem_file, quiet=quiet, seconds=seconds)
+        files, job = write_tune_report(run, report, problem_file=problem_file, quiet=quiet, seconds=seconds)
+        if not as_json:  # the headline's evidence from the simulations, now that they ran
+            typer.echo("")
+            typer.echo(render_simulations(job))
         # With --json, stdout holds only the JSON document: the paths go to stderr.
         typer.echo(
             f"report written to {files.html}, {files.pdf} and {Path(report) / REPORT_JSON}", err=as_json
@@ -355,7 +421,8 @@ def write_tune_report(
 
     Returns
     -------
-    ReportFiles
+    (ReportFiles, JobResult)
+        The files written and the job (for the command's summary of the simulations).
     """
     from ..job import run_job
 
@@ -368,7 +435,7 @@ def write_tune_report(
     from ..report import ReportFiles
 
     html, pdf, _ = write_job_folder(job, out_dir)
-    return ReportFiles(html=html, pdf=pdf)
+    return ReportFiles(html=html, pdf=pdf), job
 
 
 def register(app: typer.Typer) -> None:
