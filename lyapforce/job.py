@@ -61,6 +61,7 @@ from . import __version__
 from ._progress import Progress, progress_bar
 from .attraction import RegionOfAttraction, region_of_attraction
 from .bounds import BoundsResult
+from .bounds import simulation_branch as branch_simulated
 from .campaign import CampaignResult, CampaignSummary, Uncertainty, run_campaign
 from .conditions import (
     CheckResult,
@@ -335,6 +336,10 @@ class JobResult:
         Warnings raised along the way (solver inaccurate, a stage skipped, ...).
     settings : JobSettings, optional
         The sizes of the work done (:data:`QUICK` or :data:`FULL`).
+    simulation_branch : str, optional
+        The IK branch the simulations and the campaign start on
+        (:func:`lyapforce.bounds.simulation_branch`: the workspace's named branch, or for
+        ``"worst"`` the branch of the largest λ_M); None when no simulation ran.
     """
 
     problem: Problem
@@ -356,6 +361,7 @@ class JobResult:
     timings: tuple[tuple[str, float], ...] = ()
     notes: tuple[str, ...] = field(default=())
     settings: JobSettings | None = None
+    simulation_branch: str | None = None
 
     @property
     def bounds(self) -> ProblemBounds:
@@ -939,6 +945,8 @@ def run_job(
         if made.certified == bool(failures):
             notes.append("The check's verdict and the certificate's re-check disagree; the report trusts the re-check.")
         sim_problem = _simulation_problem(problem, notes)
+        assert sim_problem.robot is not None  # _simulation_problem supplies one
+        sim_branch = branch_simulated(sim_problem, load_robot(sim_problem.robot))
         # The simulations use the workflow's ρ (None when not certified), as `lyapforce simulate`.
         bar.stage("main job: simulations")
         runs = _timed(
@@ -989,6 +997,7 @@ def run_job(
         timings=tuple(timings),
         notes=tuple(notes),
         settings=settings,
+        simulation_branch=sim_branch,
     )
 
 
@@ -1016,8 +1025,8 @@ def job_document(job: JobResult) -> dict[str, Any]:
     ``gains``, ``gain_source``, ``rho`` and ``rho_interval`` (1/s), ``verdict`` (``certified``,
     ``verdict``, ``scope`` — the theorem's), ``conditions``, ``margins``, ``certificate``,
     ``simulations`` (per run: scenario, controller, converged, lost_contact, the simulation's
-    ``metrics`` including ``peak_force`` in N, ``scope``), ``campaign`` (the campaign's summary,
-    ``peak_force``, ``scope``; null when none ran), ``linearised`` (each beyond-the-paper
+    ``metrics`` including ``peak_force`` in N, ``scope``, the IK ``branch`` it ran on),
+    ``campaign`` (the campaign's summary, ``peak_force``, ``scope``, ``branch``; null when none ran), ``linearised`` (each beyond-the-paper
     result with its ``scope``), ``region_of_attraction`` (with its scope), ``envelope`` (the
     three numbers ``k_max_continuous``, ``k_max_sampled`` in N/m and ``approach_speed_max`` in
     m/s, the summary line, the details and the nonlinear checks, with its ``scope``; null when
@@ -1043,6 +1052,7 @@ def job_document(job: JobResult) -> dict[str, Any]:
             "lost_contact": r.lost_contact,
             "metrics": to_dict(r.metrics),
             "scope": _scope_doc(r.scope),
+            "branch": job.simulation_branch,
         }
         for r in job.runs
     ]
@@ -1052,6 +1062,7 @@ def job_document(job: JobResult) -> dict[str, Any]:
             "summary": to_dict(c.summary),
             "peak_force": job.campaign_peak_force,
             "scope": _scope_doc(simulation_scope(c.sample_period)),
+            "branch": job.simulation_branch,
         }
     linearised = roa = None
     if b is not None:
@@ -1205,8 +1216,10 @@ def job_document_schema() -> dict[str, Any]:
         "scenario": {"type": "string"}, "controller": {"type": "string"},
         "converged": {"type": "boolean"}, "lost_contact": {"type": "boolean"},
         "metrics": _dataclass_schema(SimulationMetrics), "scope": scope,
+        "branch": {"type": ["string", "null"]},
     })
-    campaign = obj({"summary": _dataclass_schema(CampaignSummary), "peak_force": num, "scope": scope})
+    campaign = obj({"summary": _dataclass_schema(CampaignSummary), "peak_force": num, "scope": scope,
+                    "branch": {"type": ["string", "null"]}})
     linearised = obj({
         "exact_region": obj({
             "grid_points": {"type": "integer"}, "stable_count": {"type": "integer"},

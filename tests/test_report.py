@@ -902,3 +902,40 @@ def test_report_without_envelope_says_so(job: JobResult):
     assert "The envelope was not computed (the notes in section 11 say why)." in html
     text = re.sub(r"\s+", " ", _pdf_text(render_pdf(job)))
     assert "The envelope was not computed" in text
+
+
+def test_report_names_the_ik_branch_of_the_simulations_and_of_each_bound():
+    """The simulations section, the summary and report.json say which IK branch the runs used
+    (the branch of the worst λ_M for "worst"); the plant-bounds table names each extreme's."""
+    from lyapforce.spec import Workspace
+
+    base = synthetic_job()
+    ws = Workspace((0.3, -0.1, 0.0), (0.5, 0.1, 0.2), 0.05, "worst")
+    result = dataclasses.replace(
+        base.design.bounds.result,
+        lambda_min_at=BoundsExtremum(2.0, x=(0.3, 0.1, 0.0), q=(0.1, 0.2, 0.3), branch="left_up"),
+        lambda_max_at=BoundsExtremum(6.0, x=(0.5, 0.0, 0.2), q=(0.4, 0.5, 0.6), branch="right_down"),
+    )
+    design = dataclasses.replace(base.design, bounds=dataclasses.replace(base.design.bounds, result=result))
+    job = dataclasses.replace(base, problem=dataclasses.replace(base.problem, workspace=ws), design=design,
+                              simulation_branch="right_down")
+    text = _flat_html_text(render_html(job))
+    summary = text[text.index("(c) What the simulations showed"):text.index("2. Problem")]
+    assert ("IK branch the simulations and the campaign ran on right_down (the branch of the largest "
+            "λ_M over the box; workspace branch \"worst\")") in summary
+    sims = text[text.index("7. Simulations"):]
+    assert "IK branch of every run and of the campaign: right_down (the branch of the largest λ_M" in sims
+    bounds = text[text.index("3. Plant bounds"):text.index("4. ")]
+    assert "IK branch" in bounds and "left_up" in bounds and "right_down" in bounds
+    pdf_text = re.sub(r"\s+", " ", _pdf_text(render_pdf(job)))
+    assert "IK branch of every run and of the campaign: right_down" in pdf_text
+    assert "left_up" in pdf_text
+    doc = job_document(job)
+    assert {s["branch"] for s in doc["simulations"]} == {"right_down"}
+    assert doc["campaign"]["branch"] == "right_down"
+    assert doc["bounds"]["lambda_max_at"]["branch"] == "right_down"
+    # a named workspace branch is said to be the workspace's
+    named = dataclasses.replace(job, problem=dataclasses.replace(job.problem, workspace=dataclasses.replace(
+        ws, branch="left_up")), simulation_branch="left_up")
+    assert "IK branch the simulations and the campaign ran on left_up (the workspace's branch)" in (
+        _flat_html_text(render_html(named)))

@@ -26,6 +26,7 @@ from .wording import (
     campaign_sampled_text,
     design_texts,
     polytopic_status_text,
+    simulation_branch_text,
     summary_groups,
     verdict_text,
 )
@@ -172,6 +173,7 @@ def _bounds(job: JobResult) -> dict[str, Any]:
                 "unit": "kg",
                 "x": fmt_vec(at.x) if at is not None else "—",
                 "q": fmt_vec(at.q) if at is not None else "—",
+                "branch": at.branch if at is not None and at.branch else "—",
             }
         )
     return {
@@ -477,6 +479,7 @@ def build_context(job: JobResult) -> dict[str, Any]:
         },
         "simulations": {
             "table": _metric_table(job.runs),
+            "branch": simulation_branch_text(job) or "—",
             "scenarios": list(runs_by_scenario),
             "campaign": campaign,
         },

@@ -38,6 +38,7 @@ __all__ = [
     "run_label",
     "repair_command",
     "summary_groups",
+    "simulation_branch_text",
     "envelope_confirmation",
 ]
 
@@ -263,6 +264,30 @@ def run_outcome(run: Run) -> str:
     return "; ".join(parts)
 
 
+def simulation_branch_text(job: JobResult) -> str | None:
+    """Which IK branch the simulations ran on, and why that one (None: no simulation ran).
+
+    Parameters
+    ----------
+    job : JobResult
+        The computed job.
+
+    Returns
+    -------
+    str or None
+    """
+    b = job.simulation_branch
+    if b is None:
+        return None
+    ws = job.problem.workspace
+    if ws is not None and ws.branch == b:
+        return f"{b} (the workspace's branch)"
+    at = job.bounds.result.lambda_max_at
+    if ws is not None and at is not None and at.branch == b:
+        return f"{b} (the branch of the largest λ_M over the box; workspace branch \"{ws.branch}\")"
+    return f"{b} (the model's only branch)" if b == "single" else b
+
+
 def repair_command(job: JobResult) -> str:
     """The ``lyapforce repair`` command that finds the nearest certified gains for the job's problem.
 
@@ -379,6 +404,9 @@ def summary_groups(job: JobResult) -> list[dict[str, Any]]:
                        f"{envelope_confirmation(env)})", "value": env.summary()})
 
     sims = [{"label": f"simulation: {run_label(run)}", "value": run_outcome(run)} for run in job.runs]
+    branch = simulation_branch_text(job)
+    if branch is not None and (job.runs or job.campaign is not None):
+        sims.insert(0, {"label": "IK branch the simulations and the campaign ran on", "value": branch})
     if job.campaign is not None:
         c = job.campaign
         sm = c.summary

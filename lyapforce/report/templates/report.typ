@@ -120,9 +120,9 @@ operational-space inertia $B(x)$ (37) and the bound $Phi$ of its derivative alon
 #eqn("37", $ lambda_m I <= B(x) <= lambda_M I $)
 #eqn("28", $ norm(sum_(i=1)^3 e_i (partial B) / (partial x_i)) <= Phi $)
 #table(
-  columns: 5,
-  ..th([bound], [value], [unit], [where: $x$ (m)], [where: $q$ (rad)]),
-  ..d.bounds.rows.map(r => (sym(r.symbol), r.value, r.unit, r.x, r.q)).flatten(),
+  columns: 6,
+  ..th([bound], [value], [unit], [where: $x$ (m)], [where: $q$ (rad)], [IK branch]),
+  ..d.bounds.rows.map(r => (sym(r.symbol), r.value, r.unit, r.x, r.q, r.branch)).flatten(),
 )
 #kv((
   (label: "kind", value: d.bounds.kind),
@@ -212,6 +212,8 @@ The arm with the designed gains, contact force from the unilateral plane (8). Th
 (16) is compared with the full-compensation parallel law (9)+(11).
 
 #text(8.5pt, fill: luma(70))[Scope: #d.simulation_scope]
+
+IK branch of every run and of the campaign: #d.simulations.branch.
 #{
   let t = d.simulations.table
   table(
