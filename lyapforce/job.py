@@ -1007,13 +1007,7 @@ DOCUMENT_VERSION = "1"
 
 
 def _scope_doc(scope: Scope | None) -> dict[str, Any] | None:
-    if scope is None:
-        return None
-    doc = to_dict(scope)
-    doc["group"] = str(scope.group)
-    doc["covers_robot"] = scope.covers_robot
-    doc["text"] = scope.describe()
-    return doc
+    return None if scope is None else scope.document()
 
 
 def job_document(job: JobResult) -> dict[str, Any]:
@@ -1205,6 +1199,7 @@ def job_document_schema() -> dict[str, Any]:
     scope["properties"].update(
         group={"enum": ["theorem", "linearised", "simulation"]},
         covers_robot={"type": "boolean"},
+        bounds_proven={"type": ["boolean", "null"]},
         text={"type": "string"},
     )
     scope["required"] = sorted(scope["properties"])

@@ -8,7 +8,7 @@ imports nothing from the package, so every layer may use it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from enum import StrEnum
 
 __all__ = [
@@ -337,6 +337,8 @@ class Scope:
 
         Only a nonlinear-loop result under the bounds does; a linearised result over isotropic or
         aligned B, or with B and k frozen, never does, nor does a check that failed (nothing proved).
+        It holds for the robot only as far as the bounds do: :attr:`bounds_proven` says whether
+        they are proved (a sampled estimate is not).
         """
         return (
             self.loop is Loop.NONLINEAR
@@ -344,6 +346,28 @@ class Scope:
             and self.parameters is Parameters.VARYING
             and self.evidence not in (Evidence.SIMULATED, Evidence.NOT_PROVED)
         )
+
+    @property
+    def bounds_proven(self) -> bool | None:
+        """Whether the bounds the result rests on are given, exact or proven (None: it rests on none)."""
+        return None if self.bounds is None else self.bounds.proved
+
+    def document(self) -> dict[str, str | bool | None]:
+        """The scope as JSON-ready data, the one form of ``report.json`` and every ``--json``.
+
+        Returns
+        -------
+        dict
+            The fields (as text), ``group``, ``covers_robot``, ``bounds_proven`` and ``text``
+            (:meth:`describe`).
+        """
+        doc: dict[str, str | bool | None] = {
+            f.name: None if getattr(self, f.name) is None else str(getattr(self, f.name))
+            for f in fields(self)
+        }
+        doc.update(group=str(self.group), covers_robot=self.covers_robot,
+                   bounds_proven=self.bounds_proven, text=self.describe())
+        return doc
 
     def short(self) -> str:
         """A compact label, e.g. ``"linearised loop, isotropic B = βI, B and k frozen in time"``.

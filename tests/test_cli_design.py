@@ -254,3 +254,38 @@ def test_check_problem_headline_shows_the_guaranteed_region():
     assert f"‖ẋ(0)‖ ≤ {roa.guaranteed_speed:.6g} m/s" in line
     bad = run(["check", POINT, *BAD, "-q"])
     assert bad.exit_code == 1 and "guaranteed region" not in bad.stdout
+
+
+def test_check_and_tune_json_scope_and_bounds_are_report_json_s():
+    """check --json and tune --json give the verdict's scope as report.json does (the schema's
+    scope object: group, covers_robot, bounds_proven, text), and their bounds block says whether
+    the bounds are proved and names the IK branch of each extreme."""
+    import jsonschema
+
+    from lyapforce.job import SCHEMA_PATH
+    from lyapforce.spec import load_problem
+    from lyapforce.workflow import problem_bounds
+
+    scope_schema = json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))["properties"]["verdict"]["properties"]["scope"]
+    default = str(EXAMPLES / "default.toml")
+    checked = run(["check", default, "--kp", "5000", "--kd", "500", "--kf", "0", "--ki", "4.8", "--json", "-q"])
+    assert checked.exit_code == 0, checked.output
+    tuned = run(["tune", POINT, "--json", "-q"])
+    assert tuned.exit_code == 0, tuned.output
+    for doc in (json.loads(checked.stdout), json.loads(tuned.stdout)):
+        jsonschema.validate(doc["scope"], scope_schema, cls=jsonschema.Draft202012Validator)
+        assert set(doc["scope"]) == set(scope_schema["required"])
+    doc = json.loads(checked.stdout)
+    # the UR5 bounds are a sampled estimate: the theorem's scope is the robot's inertia set,
+    # but the bounds it rests on are not proved, and the text says so
+    assert doc["scope"]["covers_robot"] is True and doc["scope"]["bounds_proven"] is False
+    assert "sampled estimate" in doc["scope"]["text"] and doc["bounds"]["proven"] is False
+    result = problem_bounds(load_problem(default), show_progress=False).result
+    assert doc["bounds"]["branches"] == [b.name for b in result.branches] and len(result.branches) == 4
+    worst = {"lambda_min": min, "lambda_max": max, "phi": max, "sigma_min_J": min}
+    for key, pick in worst.items():
+        assert doc["bounds"]["extreme_branches"][key] == pick(result.branches, key=lambda b: getattr(b, key)).name
+    # given bounds: proved by assumption, no branches
+    point = json.loads(tuned.stdout)
+    assert point["bounds"]["proven"] is True and point["scope"]["bounds_proven"] is True
+    assert point["bounds"]["branches"] == [] and set(point["bounds"]["extreme_branches"].values()) == {None}

@@ -112,10 +112,13 @@ def test_tune_json_carries_the_scope_of_its_verdict_and_decay_rate():
     assert result.exit_code == 0, result.output
     doc = json.loads(result.stdout)
     assert doc["scope"]["loop"] == "nonlinear" and doc["scope"]["bounds"] == "given"
-    assert doc["decay_rate_scope"] == {
+    fields = {k: v for k, v in doc["decay_rate_scope"].items() if k != "text"}
+    assert fields == {
         "loop": "linearised", "inertia": "any SPD", "parameters": "frozen", "time": "continuous",
         "evidence": "sampled search", "bounds": None, "contact": "permanent",
+        "group": "linearised", "covers_robot": False, "bounds_proven": None,
     }
+    assert "not a proof" in doc["decay_rate_scope"]["text"]
 
 
 def test_tune_report_prints_what_the_simulations_showed(tmp_path, monkeypatch):

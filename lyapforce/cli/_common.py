@@ -548,9 +548,9 @@ def override_flags(*, gains: bool = True, bounds: bool = True) -> Callable[[F], 
 def design_json(run: Any) -> dict[str, Any]:
     """The provenance keys every command's JSON shares, built from a :class:`~lyapforce.workflow.Design`.
 
-    Keys: ``problem`` (its name), ``bounds`` (λ_m, λ_M, Φ in kg, their ``source`` and ``kind``,
-    the same ``kind`` as ``lyapforce bounds --json``), ``gains``, ``gain_source``, ``rho``,
-    ``certified``, ``scope`` (what the verdict covers), ``sample_period_status``, ``sampled``.
+    Keys: ``problem`` (its name), ``bounds`` (:func:`bounds_json`), ``gains``, ``gain_source``,
+    ``rho``, ``certified``, ``scope`` (what the verdict covers, as in ``report.json``:
+    :meth:`lyapforce.status.Scope.document`), ``sample_period_status``, ``sampled``.
 
     Parameters
     ----------
@@ -565,15 +565,46 @@ def design_json(run: Any) -> dict[str, Any]:
 
     return {
         "problem": run.problem.name,
-        "bounds": {**to_dict(run.plant), "kind": str(run.bounds.kind)},
+        "bounds": bounds_json(run.bounds),
         "gains": to_dict(run.gains),
         "gain_source": str(run.source),
         "rho": run.rho,
         "certified": run.certified,
-        "scope": to_dict(theorem_scope(run.bounds.kind, certified=run.certified)),
+        "scope": theorem_scope(run.bounds.kind, certified=run.certified).document(),
         "sample_period_status": str(run.sample_period),
         "sampled": None if run.sampled is None else to_dict(run.sampled),
     }
+
+
+def bounds_json(pb: Any) -> dict[str, Any]:
+    """The ``bounds`` block of ``check --json`` and ``tune --json``.
+
+    λ_m, λ_M, Φ in kg and their ``source``; ``kind`` (the same as ``lyapforce bounds --json``)
+    and ``proven`` (whether the kind is given, exact or proven, not an estimate);
+    ``extreme_branches``, the IK branch each of ``lambda_min``, ``lambda_max``, ``phi`` and
+    ``sigma_min_J`` comes from (null where the bounds have no branch: given bounds), and
+    ``branches``, the branches the worst case was taken over.
+
+    Parameters
+    ----------
+    pb : ProblemBounds
+        :func:`lyapforce.workflow.problem_bounds`.
+
+    Returns
+    -------
+    dict
+    """
+    keys = ("lambda_min", "lambda_max", "phi", "sigma_min_J")
+    proof, res = getattr(pb, "proof", None), pb.result
+    if proof is not None and proof.extreme_branches:  # the proof's own extremes, not the sample's
+        where = {k: proof.extreme_branches.get(k) for k in keys}
+        names = [b.branch for b in proof.branches] or [proof.branch]
+    else:
+        ats = {k: None if res is None else getattr(res, f"{k}_at") for k in keys}
+        where = {k: None if at is None else at.branch for k, at in ats.items()}
+        names = [] if res is None else [b.name for b in res.branches]
+    return {**to_dict(pb.plant), "kind": str(pb.kind), "proven": pb.kind.proved,
+            "extreme_branches": where, "branches": names}
 
 
 def gains_text(gains: Gains) -> str:

@@ -22,6 +22,7 @@ from ._common import (
     Overrides,
     ProblemArg,
     QuietFlag,
+    bounds_json,
     bounds_text,
     emit_json,
     gains_text,
@@ -236,6 +237,7 @@ def check_command(
     Exit code: 0 when the gains are certified, 1 when they are valid input but not certified,
     2 on bad input.
     """
+    pb = None
     if problem is None:
         bounds, kind, stiffness, table = flags.plant_bounds(), BoundsKind.GIVEN, flags.stiffness(), None
     else:
@@ -260,10 +262,15 @@ def check_command(
     if as_json:
         doc = check_json(res)
         doc["bounds"]["kind"] = str(kind)
+        if pb is not None:  # the same block as tune --json: kind, proven, branch of each extreme
+            doc["bounds"].update({k: v for k, v in bounds_json(pb).items() if k not in doc["bounds"]})
+        else:
+            doc["bounds"].update(proven=kind.proved, branches=[], extreme_branches=dict.fromkeys(
+                ("lambda_min", "lambda_max", "phi", "sigma_min_J")))
         doc["linearized"] = None if lin is None else linearized_json(lin)
-        doc["scope"] = to_dict(theorem_scope(kind, certified=res.certified))
+        doc["scope"] = theorem_scope(kind, certified=res.certified).document()
         doc["robustness_rho"] = robustness_rho(res)
-        doc["linearized_scope"] = None if lin is None else to_dict(LINEAR_SEARCH_ANY_SPD)
+        doc["linearized_scope"] = None if lin is None else LINEAR_SEARCH_ANY_SPD.document()
         if not res.certified:
             doc["repair_command"] = repair_command_line(res, stiffness, problem)
         emit_json(doc)

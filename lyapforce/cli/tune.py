@@ -319,7 +319,7 @@ def tune_json(run: Design) -> dict:
     assert r is not None, "tune_json shows a tuned design"
     return {
         **design_json(run),
-        "decay_rate_scope": to_dict(LINEAR_SEARCH_ANY_SPD),
+        "decay_rate_scope": LINEAR_SEARCH_ANY_SPD.document(),
         "force_rate": r.force_rate,
         "force_rate_max": r.force_rate_max,
         "margins": to_dict(r.check.margins),
