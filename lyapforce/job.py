@@ -1162,6 +1162,14 @@ def _type_schema(tp: Any) -> dict[str, Any]:
     if tp is float:
         return {"type": ["number", "null"]}  # non-finite floats are written as null
     if origin in (tuple, list) or tp in (tuple, list):
+        # tuple[X, ...] and list[X]: items X; tuple[X, Y, Z]: exactly those items
+        args = typing.get_args(tp)
+        if len(args) == 2 and args[1] is Ellipsis or origin is list and len(args) == 1:
+            item = _type_schema(args[0])
+            return {"type": "array", "items": item} if item else {"type": "array"}
+        if args:
+            return {"type": "array", "prefixItems": [_type_schema(a) for a in args],
+                    "minItems": len(args), "maxItems": len(args)}
         return {"type": "array"}
     if dataclasses.is_dataclass(tp):
         return _dataclass_schema(tp)

@@ -162,3 +162,30 @@ def test_tune_report_prints_what_the_simulations_showed(tmp_path, monkeypatch):
     assert "worst peak force" in line and "worst overshoot" in line
     m = re.search(r"worst peak force ([0-9.]+) N", line)
     assert float(m.group(1)) == pytest.approx(job.campaign_peak_force, rel=1e-3)
+
+
+def test_ur5_report_json_matches_the_schema_with_its_branches():
+    """A UR5 job's report.json (quick mode, the default problem: four IK branches) validates
+    against the shipped schema, whose ``bounds.branches`` items are typed: an entry without
+    its ``name``, or with λ_M as text, is refused."""
+    import json
+
+    import jsonschema
+
+    from lyapforce.job import SCHEMA_PATH, job_document, run_job
+    from lyapforce.spec import default_problem
+
+    shipped = json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))
+    job = run_job(default_problem(), show_progress=False, quick=True, source="built-in default")
+    doc = json.loads(json.dumps(job_document(job), allow_nan=False))
+    jsonschema.validate(doc, shipped, cls=jsonschema.Draft202012Validator)
+    branches = doc["bounds"]["branches"]
+    assert [b["name"] for b in branches] == ["left_up", "left_down", "right_up", "right_down"]
+    assert doc["bounds"]["lambda_max"] == max(b["lambda_max"] for b in branches)
+    assert {s["branch"] for s in doc["simulations"]} == {doc["bounds"]["lambda_max_at"]["branch"]}
+    for broken in ({k: v for k, v in branches[0].items() if k != "name"},
+                   {**branches[0], "lambda_max": "24 kg"},
+                   {**branches[0], "lambda_max_at": {**branches[0]["lambda_max_at"], "x": [0.4, 0.0]}}):
+        bad = {**doc, "bounds": {**doc["bounds"], "branches": [broken, *branches[1:]]}}
+        with pytest.raises(jsonschema.ValidationError):
+            jsonschema.validate(bad, shipped, cls=jsonschema.Draft202012Validator)
