@@ -40,8 +40,22 @@ kinematics, so a built-in and the same arm from its URDF name the same pose alik
 (:meth:`Robot.branch_of`). An arm without lateral offset (``o = 0``: the Panda reduced
 model) has no left and right; its shoulder is **front** when ``a₁ · (r × a₂) > 0`` and
 **back** otherwise, with ``a₂`` the joint-2 axis *as the model orients it* (a convention
-of the model, the same for its URDF): names ``front_up`` ... ``back_down``. A model whose
-joints do not have this structure, and the point model, have the one branch ``single``.
+of the model, the same for its URDF): names ``front_up`` ... ``back_down``.
+
+Any other Pinocchio model (a SCARA, a planar elbow on a slide, ...) is named by a
+*joint-sign pattern*. The model is probed at a few regular configurations spread over its
+joint ranges: at each probe's point ``x`` every IK solution the seeds find is collected
+(solutions within the joint limits, distinct to 1e-6). A joint *distinguishes* the
+solutions when, at every probe with two solutions or more, its value (revolute angles
+wrapped to [−π, π]) is positive on some and negative on others. A configuration ``q``
+lies on the branch named by the signs of the distinguishing joints, in joint order, e.g.
+``q2+`` or ``q2+_q3-`` (``q2`` is the model's second joint); a value within 1e-9 of zero
+is on no branch. The branch names are every such pattern; ``"worst"`` bounds every one the
+IK reaches at the box centre. A model whose solutions no joint's sign separates at every
+probe (or with one solution), and the point model, have the one branch ``single``; there,
+``"worst"`` bounds the solution the IK finds. These names are the model's own: they are
+reported (bounds, ``--json``) and used inside the bound search, but ``--branch`` accepts
+only the names above.
 Which branches reach a given box within the joint limits depends on the arm and the box;
 :func:`lyapforce.bounds.compute_bounds` bounds every one that does (``"worst"``).
 
@@ -222,6 +236,10 @@ class Robot(ABC):
         self._seeds: dict[str, list[np.ndarray]] = {}
         self._grid: np.ndarray | None = None
         self._branch_kind: str | None = None
+        self._sign_joints: tuple[int, ...] = ()
+
+    #: Whether an unstructured model is probed for joint-sign branches (not the point model).
+    _sign_branches = True
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r}, frame={self.frame!r}, joints={self.joint_names})"
@@ -272,26 +290,80 @@ class Robot(ABC):
         """The IK branches this model has (module docstring), in a fixed order."""
         if self._branch_kind is None:
             self._branch_kind = self._classify_structure()
+        if self._branch_kind == "signs":
+            return tuple(
+                "_".join(f"q{i + 1}{s}" for i, s in zip(self._sign_joints, pattern, strict=True))
+                for pattern in itertools.product("+-", repeat=len(self._sign_joints))
+            )
         return {
             "arm": ARM_BRANCHES,
             "no_offset": NO_OFFSET_BRANCHES,
         }.get(self._branch_kind, (SINGLE_BRANCH,))
 
     def _classify_structure(self) -> str:
-        """``"arm"``, ``"no_offset"`` or ``"single"`` (module docstring), from the joint axes."""
-        if not np.all(self._revolute):
+        """``"arm"``, ``"no_offset"``, ``"signs"`` or ``"single"`` (module docstring)."""
+        kind = self._shoulder_elbow_kind()
+        if kind is not None:
+            return kind
+        if not self._sign_branches:
             return "single"
+        self._sign_joints = self._distinguishing_joints()
+        return "signs" if self._sign_joints else "single"
+
+    def _shoulder_elbow_kind(self) -> str | None:
+        """``"arm"`` or ``"no_offset"`` for a waist and two parallel joints, from the axes; else None."""
+        if not np.all(self._revolute):
+            return None
         geo = self._branch_geometry(self.reference_q)
         if geo is None:
-            return "single"
+            return None
         a1, a2, a3, c1, _s, _e, p = geo
         if (
             abs(a1[2]) <= _AXIS_ATOL
             or abs(float(a1 @ a2)) > _AXIS_ATOL
             or np.linalg.norm(np.cross(a2, a3)) > _AXIS_ATOL
         ):
-            return "single"
+            return None
         return "arm" if abs(float((p - c1) @ a2)) > _OFFSET_ATOL else "no_offset"
+
+    def _joint_values(self, q: np.ndarray) -> np.ndarray:
+        """``q`` with revolute angles wrapped to [−π, π] (the values whose signs name branches)."""
+        return np.array([math.remainder(float(v), 2 * math.pi) if r else float(v)
+                         for v, r in zip(q, self._revolute, strict=True)])
+
+    def _all_solutions(self, x: np.ndarray) -> list[np.ndarray]:
+        """Every distinct IK solution at ``x`` (within the limits) that the seeds find."""
+        out: list[np.ndarray] = []
+        for s in self.branch_seeds(None):
+            q = self._newton(x, s)
+            q = None if q is None else self._wrap(q)
+            if q is not None and all(np.linalg.norm(q - o) > 1e-6 for o in out):
+                out.append(q)
+        return out
+
+    def _distinguishing_joints(self, probes: int = 4) -> tuple[int, ...]:
+        """The joints whose sign separates the IK solutions at every probe (module docstring)."""
+        self.branch_seeds(None)  # builds the grid of seeds over the joint ranges
+        grid = list(self._grid) if self._grid is not None and len(self._grid) else [self.reference_q]
+        step = max(1, len(grid) // (3 * probes))
+        found: set[int] | None = None
+        used = 0
+        for q0 in grid[::step]:
+            if used >= probes:
+                break
+            try:
+                if self.sigma_min(q0) < 1e-3:
+                    continue
+            except np.linalg.LinAlgError:
+                continue
+            sols = self._all_solutions(self.fk(q0))
+            if len(sols) < 2:
+                continue
+            vals = np.array([self._joint_values(q) for q in sols])
+            split = {i for i in range(3) if (vals[:, i] > _BRANCH_ATOL).any() and (vals[:, i] < -_BRANCH_ATOL).any()}
+            found = split if found is None else found & split
+            used += 1
+        return tuple(sorted(found or ()))
 
     def branch_tests(self, q: np.ndarray) -> tuple[float, float]:
         """The two signed branch tests at ``q`` (module docstring): ``(shoulder, elbow)``.
@@ -301,7 +373,7 @@ class Robot(ABC):
         above the shoulder–point line in the arm plane (m, > 0: up). ``(nan, nan)`` for a
         single-branch model.
         """
-        if self.branch_names == (SINGLE_BRANCH,):
+        if self.branch_names == (SINGLE_BRANCH,) or self._branch_kind == "signs":
             return math.nan, math.nan
         a1, a2, _a3, c1, s, e, p = self._branch_geometry(_vec("q", q))  # type: ignore[misc]
         a1 = a1 if a1[2] > 0 else -a1
@@ -334,6 +406,11 @@ class Robot(ABC):
         names = self.branch_names
         if names == (SINGLE_BRANCH,):
             return SINGLE_BRANCH
+        if self._branch_kind == "signs":
+            v = self._joint_values(_vec("q", q))[list(self._sign_joints)]
+            if np.any(np.abs(v) < _BRANCH_ATOL):
+                return None
+            return "_".join(f"q{i + 1}{'+' if s > 0 else '-'}" for i, s in zip(self._sign_joints, v, strict=True))
         shoulder, elbow = self.branch_tests(q)
         if abs(shoulder) < _BRANCH_ATOL or abs(elbow) < _BRANCH_ATOL:
             return None
@@ -430,7 +507,7 @@ class Robot(ABC):
     # ------------------------------------------------------------------ inverse kinematics
     def _check_branch_name(self, branch: str | None) -> None:
         """Refuse a name that is not one of this model's branches (None: any branch)."""
-        if branch is None:
+        if branch is None or branch in self.branch_names:
             return
         try:
             validate_branch("branch", branch)
@@ -1101,6 +1178,8 @@ class PointRobot(Robot):
     gravity_mass : float
         ``m_g``, kg (gravity acts along −z).
     """
+
+    _sign_branches = False  # q = x: one IK solution
 
     def __init__(
         self,

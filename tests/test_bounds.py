@@ -349,3 +349,61 @@ def test_branches_side_by_side_give_the_serial_result(monkeypatch: pytest.Monkey
     serial = compute_bounds(ur5(), ws, samples=16)
     assert len(serial.branches) == 4
     assert forked == serial
+
+
+# A SCARA-like arm (waist, parallel elbow, vertical quill): its two IK solutions are not
+# shoulder × elbow; the second link's centre of mass is off its axis, so they differ in B.
+_SCARA_URDF = """<?xml version="1.0"?>
+<robot name="scara">
+  <link name="base"><inertial><origin xyz="0 0 0"/><mass value="5"/>
+    <inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="arm1"><inertial><origin xyz="0.2 0 0"/><mass value="4"/>
+    <inertia ixx="0.01" iyy="0.06" izz="0.06" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="arm2"><inertial><origin xyz="0.15 0.08 0"/><mass value="2.5"/>
+    <inertia ixx="0.005" iyy="0.03" izz="0.03" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="quill"><inertial><origin xyz="0 0 0"/><mass value="1"/>
+    <inertia ixx="0.002" iyy="0.002" izz="0.001" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="tool"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="arm1"/><origin xyz="0 0 0.4"/>
+    <axis xyz="0 0 1"/><limit lower="-2.5" upper="2.5" effort="100" velocity="3"/></joint>
+  <joint name="j2" type="revolute"><parent link="arm1"/><child link="arm2"/><origin xyz="0.4 0 0"/>
+    <axis xyz="0 0 1"/><limit lower="-2.6" upper="2.6" effort="100" velocity="3"/></joint>
+  <joint name="j3" type="prismatic"><parent link="arm2"/><child link="quill"/><origin xyz="0.3 0 0"/>
+    <axis xyz="0 0 -1"/><limit lower="0" upper="0.3" effort="100" velocity="1"/></joint>
+  <joint name="tool_joint" type="fixed"><parent link="quill"/><child link="tool"/>
+    <origin xyz="0 0 -0.05"/></joint>
+</robot>
+"""
+
+
+def test_other_branch_structure_is_named_by_joint_signs_and_worst_dominates(tmp_path):
+    """An arm that is not shoulder × elbow: its IK solutions are enumerated and named by the sign
+    of the joint that separates them (the elbow q2 here), and ``worst`` bounds both."""
+    from lyapforce.robots import load_urdf
+
+    path = tmp_path / "scara.urdf"
+    path.write_text(_SCARA_URDF, encoding="utf-8")
+    robot = load_urdf(path, "tool")
+    assert robot.branch_names == ("q2+", "q2-")
+    centre = np.array([0.45, 0.2, 0.25])
+    sols = robot.ik_solutions(centre)
+    assert set(sols) == {"q2+", "q2-"}
+    for name, q in sols.items():
+        assert np.linalg.norm(robot.fk(q) - centre) < 1e-8
+        assert bool(q[1] > 0) is (name == "q2+")  # the name is the sign of the joint
+        assert np.allclose(robot.ik(centre, branch=name), q, atol=1e-6)
+    ws = Workspace((0.42, 0.17, 0.2), (0.48, 0.23, 0.3), 0.01, "worst")
+    r = compute_bounds(robot, ws, show_progress=False)
+    assert [b.name for b in r.branches] == ["q2+", "q2-"] and r.unreachable_branches == ()
+    lM = [b.lambda_max for b in r.branches]
+    assert abs(lM[0] - lM[1]) > 1e-3 * max(lM)  # two different poses, not one counted twice
+    assert r.lambda_min == min(b.lambda_min for b in r.branches)
+    assert r.lambda_max == max(lM) and r.phi == max(b.phi for b in r.branches)
+    assert r.sigma_min_J == min(b.sigma_min_J for b in r.branches)
+    for at in (r.lambda_min_at, r.lambda_max_at, r.phi_at, r.sigma_min_J_at):
+        # the branch of each extreme, from the joint angles it reports
+        assert at.branch == ("q2+" if at.q[1] > 0 else "q2-")
+        assert np.linalg.norm(robot.fk(np.asarray(at.q)) - np.asarray(at.x)) < 1e-8
+    for b in r.branches:  # the worst case dominates each branch, whose extremes lie on it
+        assert b.lambda_max <= r.lambda_max and b.lambda_min >= r.lambda_min and b.phi <= r.phi
+        assert {robot.branch_of(np.asarray(at.q)) for at in (b.lambda_min_at, b.lambda_max_at)} == {b.name}

@@ -59,7 +59,10 @@ BRANCH_HELP = (
     "waist (joint 1) axis towards the point, the plane in which joints 2-3 move the point lies "
     "to the left; elbow up: the elbow (joint 3) axis lies above the line from the shoulder "
     "(joint 2) axis to the point in that plane. The same test for built-ins and --urdf. An arm "
-    "without lateral shoulder offset (panda) has front_up ... back_down, the point model single."
+    "without lateral shoulder offset (panda) has front_up ... back_down, the point model single. "
+    "Another --urdf arm (a SCARA, ...) has branches named by the signs of the joints that "
+    "separate its IK solutions (e.g. q2+, q2-; revolute angles in [-pi, pi]), found at a few "
+    "regular poses; worst bounds each one reached at the box centre, and the output names them."
 )
 
 
