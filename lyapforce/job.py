@@ -61,6 +61,7 @@ from . import __version__
 from ._progress import progress_bar
 from .attraction import RegionOfAttraction, region_of_attraction
 from .bounds import BoundsResult
+from .bounds import simulation_branch as branch_simulated
 from .campaign import CampaignResult, CampaignSummary, Uncertainty, run_campaign
 from .conditions import (
     CheckResult,
@@ -337,6 +338,10 @@ class JobResult:
         The sizes of the work done (:data:`QUICK` or :data:`FULL`).
     side_by_side : SideBySide, optional
         The stages that ran at the same time, and their wall time together.
+    simulation_branch : str, optional
+        The IK branch the simulations and the campaign start on
+        (:func:`lyapforce.bounds.simulation_branch`: the workspace's named branch, or for
+        ``"worst"`` the branch of the largest λ_M); None when no simulation ran.
     """
 
     problem: Problem
@@ -370,6 +375,7 @@ class JobResult:
             own = sum(t for name, t in self.timings if name in sb.stages)
             total -= max(own - sb.wall_seconds, 0.0)
         return total
+    simulation_branch: str | None = None
 
     @property
     def bounds(self) -> ProblemBounds:
@@ -870,7 +876,7 @@ _SIMULATED = (("contact", "paper"), ("contact", "full"), ("unplanned", "paper"))
 
 
 def _side_by_side(
-    sim_problem: Problem, problem: Problem, pb: PlantBounds, made: Design, region: RegionGrid,
+    sim_problem: Problem, robot: Any, problem: Problem, pb: PlantBounds, made: Design, region: RegionGrid,
     settings: JobSettings, kind: BoundsKind,
 ) -> tuple[tuple[Run, ...], Beyond, Envelope | None, list[tuple[str, float]], list[str], int]:
     """Stages 5a, 7 and 8 side by side: the three runs, beyond the paper, the envelope.
@@ -882,8 +888,6 @@ def _side_by_side(
     from . import _fastsim
     from ._forkmap import fork_map, fork_workers
 
-    assert sim_problem.robot is not None  # _simulation_problem supplies one
-    robot = load_robot(sim_problem.robot)
     _fastsim.prepare(0)  # loaded here when cached on disk, so that the workers inherit it
     tasks: list[tuple[str, Callable[[list[str]], Any]]] = [
         ("simulations", lambda nt, sc=sc, ct=ct: _run_one(sim_problem, made, settings, robot, sc, ct))
@@ -1010,6 +1014,9 @@ def run_job(
         if made.certified == bool(failures):
             notes.append("The check's verdict and the certificate's re-check disagree; the report trusts the re-check.")
         sim_problem = _simulation_problem(problem, notes)
+        assert sim_problem.robot is not None  # _simulation_problem supplies one
+        robot = load_robot(sim_problem.robot)
+        sim_branch = branch_simulated(sim_problem, robot)
         bar.stage("main job: region of certified gains")
         region = _timed(timings, "region", lambda: _region_stage(problem, pb, made.gains, settings))
         bar.advance()
@@ -1018,7 +1025,7 @@ def run_job(
         bar.stage("main job: simulations, beyond and envelope")
         t_side = time.perf_counter()
         runs, beyond, envelope, side_timings, side_notes, processes = _side_by_side(
-            sim_problem, problem, pb, made, region, settings, pbounds.kind
+            sim_problem, robot, problem, pb, made, region, settings, pbounds.kind
         )
         side_wall = time.perf_counter() - t_side
         timings.extend(side_timings)
@@ -1058,6 +1065,7 @@ def run_job(
         notes=tuple(notes),
         settings=settings,
         side_by_side=SideBySide(stages=SIDE_BY_SIDE, processes=processes, wall_seconds=side_wall),
+        simulation_branch=sim_branch,
     )
 
 
@@ -1067,13 +1075,7 @@ DOCUMENT_VERSION = "1"
 
 
 def _scope_doc(scope: Scope | None) -> dict[str, Any] | None:
-    if scope is None:
-        return None
-    doc = to_dict(scope)
-    doc["group"] = str(scope.group)
-    doc["covers_robot"] = scope.covers_robot
-    doc["text"] = scope.describe()
-    return doc
+    return None if scope is None else scope.document()
 
 
 def job_document(job: JobResult) -> dict[str, Any]:
@@ -1085,8 +1087,8 @@ def job_document(job: JobResult) -> dict[str, Any]:
     ``gains``, ``gain_source``, ``rho`` and ``rho_interval`` (1/s), ``verdict`` (``certified``,
     ``verdict``, ``scope`` — the theorem's), ``conditions``, ``margins``, ``certificate``,
     ``simulations`` (per run: scenario, controller, converged, lost_contact, the simulation's
-    ``metrics`` including ``peak_force`` in N, ``scope``), ``campaign`` (the campaign's summary,
-    ``peak_force``, ``scope``; null when none ran), ``linearised`` (each beyond-the-paper
+    ``metrics`` including ``peak_force`` in N, ``scope``, the IK ``branch`` it ran on),
+    ``campaign`` (the campaign's summary, ``peak_force``, ``scope``, ``branch``; null when none ran), ``linearised`` (each beyond-the-paper
     result with its ``scope``), ``region_of_attraction`` (with its scope), ``envelope`` (the
     three numbers ``k_max_continuous``, ``k_max_sampled`` in N/m and ``approach_speed_max`` in
     m/s, the summary line, the details and the nonlinear checks, with its ``scope``; null when
@@ -1112,6 +1114,7 @@ def job_document(job: JobResult) -> dict[str, Any]:
             "lost_contact": r.lost_contact,
             "metrics": to_dict(r.metrics),
             "scope": _scope_doc(r.scope),
+            "branch": job.simulation_branch,
         }
         for r in job.runs
     ]
@@ -1121,6 +1124,7 @@ def job_document(job: JobResult) -> dict[str, Any]:
             "summary": to_dict(c.summary),
             "peak_force": job.campaign_peak_force,
             "scope": _scope_doc(simulation_scope(c.sample_period)),
+            "branch": job.simulation_branch,
         }
     linearised = roa = None
     if b is not None:
@@ -1226,6 +1230,14 @@ def _type_schema(tp: Any) -> dict[str, Any]:
     if tp is float:
         return {"type": ["number", "null"]}  # non-finite floats are written as null
     if origin in (tuple, list) or tp in (tuple, list):
+        # tuple[X, ...] and list[X]: items X; tuple[X, Y, Z]: exactly those items
+        args = typing.get_args(tp)
+        if len(args) == 2 and args[1] is Ellipsis or origin is list and len(args) == 1:
+            item = _type_schema(args[0])
+            return {"type": "array", "items": item} if item else {"type": "array"}
+        if args:
+            return {"type": "array", "prefixItems": [_type_schema(a) for a in args],
+                    "minItems": len(args), "maxItems": len(args)}
         return {"type": "array"}
     if dataclasses.is_dataclass(tp):
         return _dataclass_schema(tp)
@@ -1263,6 +1275,7 @@ def job_document_schema() -> dict[str, Any]:
     scope["properties"].update(
         group={"enum": ["theorem", "linearised", "simulation"]},
         covers_robot={"type": "boolean"},
+        bounds_proven={"type": ["boolean", "null"]},
         text={"type": "string"},
     )
     scope["required"] = sorted(scope["properties"])
@@ -1274,8 +1287,10 @@ def job_document_schema() -> dict[str, Any]:
         "scenario": {"type": "string"}, "controller": {"type": "string"},
         "converged": {"type": "boolean"}, "lost_contact": {"type": "boolean"},
         "metrics": _dataclass_schema(SimulationMetrics), "scope": scope,
+        "branch": {"type": ["string", "null"]},
     })
-    campaign = obj({"summary": _dataclass_schema(CampaignSummary), "peak_force": num, "scope": scope})
+    campaign = obj({"summary": _dataclass_schema(CampaignSummary), "peak_force": num, "scope": scope,
+                    "branch": {"type": ["string", "null"]}})
     linearised = obj({
         "exact_region": obj({
             "grid_points": {"type": "integer"}, "stable_count": {"type": "integer"},

@@ -30,7 +30,15 @@ from lyapforce.campaign import (
     Uncertainty,
 )
 from lyapforce.conditions import check
-from lyapforce.job import Beyond, DerivationSummary, JobResult, RegionGrid, Run, collect_versions
+from lyapforce.job import (
+    Beyond,
+    DerivationSummary,
+    JobResult,
+    RegionGrid,
+    Run,
+    collect_versions,
+    job_document,
+)
 from lyapforce.linear import LinearizedVerdict, RegionComparison
 from lyapforce.plots import Trace
 from lyapforce.polytopic import PolytopicCertificate
@@ -103,7 +111,7 @@ def synthetic_campaign(problem, gains: Gains, peak: float = 7.25) -> CampaignRes
         runs=4, successes=3, diverged=0, errors=0, success_rate=0.75, criteria="converged",
         worst_final_force_error=2e-3, worst_final_force_rel_error=4e-4, worst_distance_to_equilibrium=1e-6,
         worst_final_tangential_error=1e-6, worst_force_overshoot=2.25, worst_settling_time=0.9,
-        unsettled=1, max_contact_losses=0, worst_max_penetration=6e-4, worst_run=3,
+        unsettled=1, max_contact_losses=0, runs_lost_contact=0, worst_max_penetration=6e-4, worst_run=3,
     )
     return CampaignResult(
         problem=problem.name, gains=gains, rho=5.125, scenario="contact", controller="paper",
@@ -587,6 +595,9 @@ def test_summary_shows_peak_force_and_says_converged_only_when_it_did(tmp_path: 
     runs = list(base.runs)
     runs[1] = dataclasses.replace(runs[1], summary=dataclasses.replace(runs[1].summary, metrics=bounced))
     campaign = synthetic_campaign(base.problem, base.design.gains, peak=218.0)
+    campaign = dataclasses.replace(
+        campaign, summary=dataclasses.replace(campaign.summary, max_contact_losses=2, runs_lost_contact=3)
+    )
     job = dataclasses.replace(base, runs=tuple(runs), campaign=campaign)
     outcome = run_outcome(job.runs[1])
     assert outcome.startswith("did not converge within the run; lost contact 2 times (0.625 s out of contact)")
@@ -596,9 +607,13 @@ def test_summary_shows_peak_force_and_says_converged_only_when_it_did(tmp_path: 
     assert "full compensation (9)+(11) did not converge within the run; lost contact 2 times" in sims
     assert "converged to x∞ and f_d" in sims  # the other runs, which did converge (made-up)
     assert "worst peak force 218 N (43.6 × f_d)" in sims
+    # how many runs lost contact, not only the most losses in one run
+    assert "3 of 4 runs succeeded; 3 lost contact at least once; worst peak force" in sims
     pdf_text = re.sub(r"\s+", " ", _pdf_text(render_pdf(job)))
     assert "lost contact 2 times (0.625 s out of contact)" in pdf_text
     assert "worst peak force 218 N" in pdf_text
+    assert "3 lost contact at least once" in pdf_text
+    assert job_document(job)["campaign"]["summary"]["runs_lost_contact"] == 3
 
 
 def test_not_certified_summary_gives_the_linearised_verdict_and_the_repair_command(job: JobResult):
@@ -887,3 +902,40 @@ def test_report_without_envelope_says_so(job: JobResult):
     assert "The envelope was not computed (the notes in section 11 say why)." in html
     text = re.sub(r"\s+", " ", _pdf_text(render_pdf(job)))
     assert "The envelope was not computed" in text
+
+
+def test_report_names_the_ik_branch_of_the_simulations_and_of_each_bound():
+    """The simulations section, the summary and report.json say which IK branch the runs used
+    (the branch of the worst λ_M for "worst"); the plant-bounds table names each extreme's."""
+    from lyapforce.spec import Workspace
+
+    base = synthetic_job()
+    ws = Workspace((0.3, -0.1, 0.0), (0.5, 0.1, 0.2), 0.05, "worst")
+    result = dataclasses.replace(
+        base.design.bounds.result,
+        lambda_min_at=BoundsExtremum(2.0, x=(0.3, 0.1, 0.0), q=(0.1, 0.2, 0.3), branch="left_up"),
+        lambda_max_at=BoundsExtremum(6.0, x=(0.5, 0.0, 0.2), q=(0.4, 0.5, 0.6), branch="right_down"),
+    )
+    design = dataclasses.replace(base.design, bounds=dataclasses.replace(base.design.bounds, result=result))
+    job = dataclasses.replace(base, problem=dataclasses.replace(base.problem, workspace=ws), design=design,
+                              simulation_branch="right_down")
+    text = _flat_html_text(render_html(job))
+    summary = text[text.index("(c) What the simulations showed"):text.index("2. Problem")]
+    assert ("IK branch the simulations and the campaign ran on right_down (the branch of the largest "
+            "λ_M over the box; workspace branch \"worst\")") in summary
+    sims = text[text.index("7. Simulations"):]
+    assert "IK branch of every run and of the campaign: right_down (the branch of the largest λ_M" in sims
+    bounds = text[text.index("3. Plant bounds"):text.index("4. ")]
+    assert "IK branch" in bounds and "left_up" in bounds and "right_down" in bounds
+    pdf_text = re.sub(r"\s+", " ", _pdf_text(render_pdf(job)))
+    assert "IK branch of every run and of the campaign: right_down" in pdf_text
+    assert "left_up" in pdf_text
+    doc = job_document(job)
+    assert {s["branch"] for s in doc["simulations"]} == {"right_down"}
+    assert doc["campaign"]["branch"] == "right_down"
+    assert doc["bounds"]["lambda_max_at"]["branch"] == "right_down"
+    # a named workspace branch is said to be the workspace's
+    named = dataclasses.replace(job, problem=dataclasses.replace(job.problem, workspace=dataclasses.replace(
+        ws, branch="left_up")), simulation_branch="left_up")
+    assert "IK branch the simulations and the campaign ran on left_up (the workspace's branch)" in (
+        _flat_html_text(render_html(named)))

@@ -36,7 +36,7 @@ from ..bounds import DEFAULT_SAMPLES, compute_bounds
 from ..errors import ProofBudgetError, SingularWorkspaceError, SpecError
 from ..limits import check_samples
 from ..robots import ARM_BRANCHES, SUGGESTED_WORKSPACES, WORST_BRANCH, Robot, load_robot
-from ..spec import RobotSpec, Workspace, default_problem, load_problem, to_dict, validate_branch
+from ..spec import RobotSpec, Workspace, default_problem, load_problem, validate_branch
 from ._common import emit_json, fail, guarded
 
 __all__ = [
@@ -61,7 +61,10 @@ BRANCH_HELP = (
     "waist (joint 1) axis towards the point, the plane in which joints 2-3 move the point lies "
     "to the left; elbow up: the elbow (joint 3) axis lies above the line from the shoulder "
     "(joint 2) axis to the point in that plane. The same test for built-ins and --urdf. An arm "
-    "without lateral shoulder offset (panda) has front_up ... back_down, the point model single."
+    "without lateral shoulder offset (panda) has front_up ... back_down, the point model single. "
+    "Another --urdf arm (a SCARA, ...) has branches named by the signs of the joints that "
+    "separate its IK solutions (e.g. q2+, q2-; revolute angles in [-pi, pi]), found at a few "
+    "regular poses; worst bounds each one reached at the box centre, and the output names them."
 )
 
 
@@ -325,7 +328,7 @@ def _prove(
     except ProofBudgetError as exc:
         # Valid proven bounds, looser than asked: reported as such, never as a full proof.
         if as_json and exc.partial is not None:
-            doc = to_dict(exc.partial)
+            doc = exc.partial.document()
             doc.update(complete=False, error=str(exc))
             emit_json(doc)
         from ..proof import BUDGET_HINT
@@ -334,7 +337,7 @@ def _prove(
         fail(text, EXIT_PROOF_INCOMPLETE)
         return
     if as_json:
-        doc = to_dict(result)
+        doc = result.document()
         doc["complete"] = True
         emit_json(doc)
     else:

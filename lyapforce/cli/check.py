@@ -22,6 +22,7 @@ from ._common import (
     JsonFlag,
     Overrides,
     QuietFlag,
+    bounds_json,
     bounds_text,
     emit_json,
     gains_text,
@@ -163,7 +164,8 @@ def repair_command_line(
 
 
 def render_headline(  # noqa: ANN001 - lazily imported types
-    res: CheckResult, lin=None, stiffness=None, *, kind: BoundsKind = BoundsKind.GIVEN, problem: Path | None = None
+    res: CheckResult, lin=None, stiffness=None, *, kind: BoundsKind = BoundsKind.GIVEN, problem: Path | None = None,
+    region=None,
 ) -> str:
     """The verdict with its scope and, when not certified, what the linearised loop does and how to repair.
 
@@ -180,6 +182,9 @@ def render_headline(  # noqa: ANN001 - lazily imported types
         How the bounds were obtained (the verdict's scope depends on it).
     problem : Path, optional
         The problem file given to ``check`` (for the repair command).
+    region : (RegionOfAttraction, float), optional
+        The guaranteed region of initial conditions and its e_max, m
+        (:func:`lyapforce.cli.tune.problem_region`), shown when certified.
 
     Returns
     -------
@@ -190,6 +195,10 @@ def render_headline(  # noqa: ANN001 - lazily imported types
         f"verdict: {verdict} (exit code {EXIT_CERTIFIED if res.certified else EXIT_NOT_CERTIFIED})",
         f"  scope: {theorem_scope(kind, certified=res.certified).describe()}",
     ]
+    if res.certified and region is not None:
+        from .tune import region_line
+
+        lines.append(region_line(*region))
     if not res.certified:
         if lin is not None:  # without a stiffness range, the linearised paragraph says how to get it
             lines.append(
@@ -239,6 +248,7 @@ def check_command(
     Exit code: 0 when the gains are certified, 1 when they are valid input but not certified,
     2 on bad input.
     """
+    pb = None
     if problem is None:
         bounds, kind, stiffness, table = flags.plant_bounds(), BoundsKind.GIVEN, flags.stiffness(), None
     else:
@@ -263,15 +273,25 @@ def check_command(
     if as_json:
         doc = check_json(res)
         doc["bounds"]["kind"] = str(kind)
+        if pb is not None:  # the same block as tune --json: kind, proven, branch of each extreme
+            doc["bounds"].update({k: v for k, v in bounds_json(pb).items() if k not in doc["bounds"]})
+        else:
+            doc["bounds"].update(proven=kind.proved, branches=[], extreme_branches=dict.fromkeys(
+                ("lambda_min", "lambda_max", "phi", "sigma_min_J")))
         doc["linearized"] = None if lin is None else linearized_json(lin)
-        doc["scope"] = to_dict(theorem_scope(kind, certified=res.certified))
+        doc["scope"] = theorem_scope(kind, certified=res.certified).document()
         doc["robustness_rho"] = robustness_rho(res)
-        doc["linearized_scope"] = None if lin is None else to_dict(LINEAR_SEARCH_ANY_SPD)
+        doc["linearized_scope"] = None if lin is None else LINEAR_SEARCH_ANY_SPD.document()
         if not res.certified:
             doc["repair_command"] = repair_command_line(res, stiffness, problem)
         emit_json(doc)
     else:
-        typer.echo(render_headline(res, lin, stiffness, kind=kind, problem=problem))
+        region = None
+        if problem is not None and res.certified:  # the problem file gives the task and e_max
+            from .tune import problem_region
+
+            region = problem_region(prob, gains, bounds)
+        typer.echo(render_headline(res, lin, stiffness, kind=kind, problem=problem, region=region))
         typer.echo("")
         typer.echo(render_check(res, per_unit_stiffness=stiffness is None))
         typer.echo("")

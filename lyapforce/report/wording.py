@@ -38,6 +38,7 @@ __all__ = [
     "run_label",
     "repair_command",
     "summary_groups",
+    "simulation_branch_text",
     "envelope_confirmation",
 ]
 
@@ -76,6 +77,7 @@ CAMPAIGN_METRICS: tuple[tuple[str, str, str], ...] = (
     ("worst_settling_time", "settling time (runs that settled)", "s"),
     ("unsettled", "runs that never settled", ""),
     ("max_contact_losses", "contact losses in one run", ""),
+    ("runs_lost_contact", "runs that lost contact at least once", ""),
     ("worst_max_penetration", "largest penetration", "m"),
     ("diverged", "diverged runs", ""),
     ("errors", "runs that failed to start", ""),
@@ -262,6 +264,30 @@ def run_outcome(run: Run) -> str:
     return "; ".join(parts)
 
 
+def simulation_branch_text(job: JobResult) -> str | None:
+    """Which IK branch the simulations ran on, and why that one (None: no simulation ran).
+
+    Parameters
+    ----------
+    job : JobResult
+        The computed job.
+
+    Returns
+    -------
+    str or None
+    """
+    b = job.simulation_branch
+    if b is None:
+        return None
+    ws = job.problem.workspace
+    if ws is not None and ws.branch == b:
+        return f"{b} (the workspace's branch)"
+    at = job.bounds.result.lambda_max_at
+    if ws is not None and at is not None and at.branch == b:
+        return f"{b} (the branch of the largest λ_M over the box; workspace branch \"{ws.branch}\")"
+    return f"{b} (the model's only branch)" if b == "single" else b
+
+
 def repair_command(job: JobResult) -> str:
     """The ``lyapforce repair`` command that finds the nearest certified gains for the job's problem.
 
@@ -378,12 +404,15 @@ def summary_groups(job: JobResult) -> list[dict[str, Any]]:
                        f"{envelope_confirmation(env)})", "value": env.summary()})
 
     sims = [{"label": f"simulation: {run_label(run)}", "value": run_outcome(run)} for run in job.runs]
+    branch = simulation_branch_text(job)
+    if branch is not None and (job.runs or job.campaign is not None):
+        sims.insert(0, {"label": "IK branch the simulations and the campaign ran on", "value": branch})
     if job.campaign is not None:
         c = job.campaign
         sm = c.summary
         f_d = float(job.problem.task.force)
         peak = job.campaign_peak_force
-        value = f"{sm.successes} of {sm.runs} runs succeeded"
+        value = f"{sm.successes} of {sm.runs} runs succeeded; {sm.runs_lost_contact} lost contact at least once"
         if peak is not None:
             value += f"; worst peak force {fmt(peak)} N{_ratio(peak, f_d)}"
         if sm.worst_force_overshoot is not None:
