@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -98,6 +99,8 @@ def _can_create_in(folder: Path) -> bool:
 
 def _refuse_special(p: Path) -> None:
     # Replacing a device (/dev/full), a pipe or a socket by a regular file would be wrong.
+    if p.is_dir():
+        raise OutputError(f"{str(p)!r} is a folder; give the path of a file.")
     if p.exists() and not p.is_file():
         raise OutputError(f"{str(p)!r} is not a regular file (a device, pipe or socket); "
                           "give the path of a file.")
@@ -146,9 +149,12 @@ def atomic_write_many(files: Mapping[str | Path, bytes | str | Callable[[Path], 
     Raises
     ------
     OutputError
-        Naming the path that failed; no target has been changed and no temporary file is left.
+        Naming the path that failed; no target has been changed (targets already replaced
+        when a later one fails are put back from a hard link kept beside them) and no
+        temporary file is left.
     """
     temps: list[tuple[Path, Path]] = []
+    backups: list[tuple[Path, Path | None]] = []  # (target, its old self kept aside, or None: new)
     try:
         for target, content in files.items():
             t = Path(target)
@@ -161,17 +167,52 @@ def atomic_write_many(files: Mapping[str | Path, bytes | str | Callable[[Path], 
                 raise
             except OSError as exc:
                 raise io_error(t, exc) from None
-        # All contents are on disk: the renames below are the only step left, each atomic.
+        # All contents are on disk. Keep each old target aside (a hard link, so the target itself
+        # stays in place until its own atomic rename), then rename; a failed rename puts back
+        # every target already replaced.
         for t, tmp in temps:
             try:
+                backups.append((t, _keep_aside(t)))
                 os.replace(tmp, t)
             except OSError as exc:
+                _restore(backups)
                 raise io_error(t, exc) from None
     finally:
         for _, tmp in temps:
             with contextlib.suppress(OSError):
                 tmp.unlink()  # already renamed: missing, which is fine
+        for _, kept in backups:
+            if kept is not None:
+                with contextlib.suppress(OSError):
+                    kept.unlink()  # restored: missing, which is fine
     return [t for t, _ in temps]
+
+
+def _keep_aside(target: Path) -> Path | None:
+    """A second name, in the target's folder, for the target's current contents (None: no target)."""
+    if not os.path.lexists(target):
+        return None
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".old", dir=target.parent)
+    os.close(fd)
+    kept = Path(tmp)
+    try:
+        os.unlink(kept)
+        os.link(target, kept, follow_symlinks=False)
+    except OSError:  # no hard links on this file system: a copy does as well
+        with contextlib.suppress(OSError):
+            kept.unlink()
+        shutil.copy2(target, kept, follow_symlinks=False)
+    return kept
+
+
+def _restore(backups: list[tuple[Path, Path | None]]) -> None:
+    """Undo the renames of :func:`atomic_write_many` done so far (the last one may not have run)."""
+    for t, kept in reversed(backups):
+        with contextlib.suppress(OSError):
+            if kept is None:
+                t.unlink()  # it did not exist before (missing if its rename did not run)
+            else:
+                os.replace(kept, t)
 
 
 def atomic_write(path: str | Path, content: bytes | str | Callable[[Path], None]) -> Path:

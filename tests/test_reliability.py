@@ -555,6 +555,102 @@ class TestAtomicOutput:
         atomic_write_many({html: "new html", pdf: b"new pdf"})
         assert html.read_text() == "new html" and pdf.read_bytes() == b"new pdf"
 
+    def test_a_failed_rename_puts_back_the_targets_already_replaced(self, tmp_path: Path,
+                                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+        import lyapforce._io as io
+
+        old = {"report.html": b"old html", "report.pdf": b"old pdf", "report.json": b"old json"}
+        for name, data in old.items():
+            (tmp_path / name).write_bytes(data)
+        real_replace = os.replace
+
+        def replace(src, dst):  # noqa: ANN001 - the last of the three renames fails
+            if Path(dst).name == "report.json":
+                raise OSError(1, "Operation not permitted")
+            real_replace(src, dst)
+
+        monkeypatch.setattr(io.os, "replace", replace)
+        new = {tmp_path / name: b"new " + name.encode() for name in old}
+        with pytest.raises(OutputError, match=r"report\.json.*not permitted"):
+            atomic_write_many(new)
+        monkeypatch.setattr(io.os, "replace", real_replace)
+        assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == old  # and no temp or backup left
+        # a target that did not exist before is removed again
+        (tmp_path / "report.html").unlink()
+        monkeypatch.setattr(io.os, "replace", replace)
+        with pytest.raises(OutputError):
+            atomic_write_many(new)
+        monkeypatch.setattr(io.os, "replace", real_replace)
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["report.json", "report.pdf"]
+        assert (tmp_path / "report.pdf").read_bytes() == b"old pdf"
+        atomic_write_many(new)  # and the ordinary case still replaces all three
+        assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == {p.name: d for p, d in new.items()}
+
+    @staticmethod
+    def _old_folder(folder: Path) -> dict[str, bytes]:
+        folder.mkdir()
+        (folder / "report.html").write_bytes(b"<p>old</p>")
+        (folder / "report.pdf").write_bytes(b"%PDF old")
+        return {"report.html": b"<p>old</p>", "report.pdf": b"%PDF old"}
+
+    def test_report_json_is_part_of_the_unit(self, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        import lyapforce.job
+        import lyapforce.report
+        from lyapforce.cli.tune import write_job_folder
+
+        # cheap stand-ins for the renderers: the unit, not the rendering, is under test
+        monkeypatch.setattr(lyapforce.report, "report_figures", lambda job: [])
+        monkeypatch.setattr(lyapforce.report, "render_html", lambda job, figures: "<p>new</p>")
+        monkeypatch.setattr(lyapforce.report, "render_pdf", lambda job, figures: b"%PDF new")
+        monkeypatch.setattr(lyapforce.job, "job_document", lambda job: {"new": True})
+        folder = tmp_path / "out"
+        old = self._old_folder(folder)
+        (folder / "report.json").mkdir()  # the third file cannot be written
+        with pytest.raises(OutputError, match=r"report\.json.*is a folder"):
+            write_job_folder(object(), folder)
+        assert {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()} == old
+        (folder / "report.json").rmdir()
+        paths = write_job_folder(object(), folder)
+        assert [p.name for p in paths] == ["report.html", "report.pdf", "report.json"]
+        assert json.loads((folder / "report.json").read_text()) == {"new": True}
+        assert (folder / "report.pdf").read_bytes() == b"%PDF new"
+
+    def test_report_refuses_a_folder_named_report_json_before_work(self, tmp_path: Path) -> None:
+        folder = tmp_path / "out"
+        old = self._old_folder(folder)
+        (folder / "report.json").mkdir()
+        t0 = time.perf_counter()
+        r = runner.invoke(app, ["report", "--out", str(folder)])
+        assert r.exit_code == 2, r.output
+        assert time.perf_counter() - t0 < 10
+        assert r.stderr.startswith("error: --out:") and str(folder / "report.json") in r.stderr
+        assert len(r.stderr.splitlines()) == 1
+        assert {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()} == old
+
+    def test_tune_refuses_an_immutable_report_json_before_work(self, tmp_path: Path) -> None:
+        folder = tmp_path / "out"
+        old = self._old_folder(folder)
+        js = folder / "report.json"
+        js.write_bytes(b"{}")
+        if subprocess.run(["chattr", "+i", str(js)], capture_output=True).returncode != 0:
+            js.chmod(0o444)  # no immutable flag here (not root, or not ext4): a read-only file
+            if os.geteuid() == 0:
+                pytest.skip("cannot protect a file from root here")
+        try:
+            r = runner.invoke(app, ["tune", "--report", str(folder)])
+        finally:
+            subprocess.run(["chattr", "-i", str(js)], capture_output=True)
+            js.chmod(0o644)
+        assert r.exit_code == 2, r.output
+        assert r.stderr.startswith("error: --report:") and str(js) in r.stderr
+        assert {p.name: p.read_bytes() for p in folder.iterdir()} == {**old, "report.json": b"{}"}
+
+    def test_report_folder_message_names_the_three_files(self, tmp_path: Path) -> None:
+        f = tmp_path / "file"
+        f.write_text("x")
+        r = runner.invoke(app, ["report", "--out", str(f)])
+        assert r.exit_code == 2 and "report.html, report.pdf and report.json" in r.stderr
+
     def test_file_size_limit_keeps_the_old_file(self, tmp_path: Path) -> None:
         target = tmp_path / "report.html"
         target.write_text("old and good")

@@ -286,14 +286,15 @@ def check_report_dir(path: Path, option: str = "--report") -> None:
     from ..errors import SpecError
 
     if path.exists() and not path.is_dir():
-        raise SpecError(option, f"{str(path)!r} is a file; give a folder for report.html and report.pdf.")
+        raise SpecError(option, f"{str(path)!r} is a file; give a folder for report.html, "
+                                   "report.pdf and report.json.")
     parent = path if path.exists() else path.parent
     if not parent.exists():
         raise SpecError(option, f"folder {str(parent)!r} does not exist; create it or choose another path.")
     from .._io import OutputError, check_writable
 
     try:  # a read-only folder fails now, not after the work
-        for name in ("report.html", "report.pdf"):
+        for name in ("report.html", "report.pdf", REPORT_JSON):
             check_writable(path / name) if path.is_dir() else check_writable(path, folder=True)
     except OutputError as exc:
         raise SpecError(option, str(exc)) from None
@@ -322,11 +323,11 @@ def write_job_folder(job, out_dir: Path) -> list[Path]:  # noqa: ANN001 - JobRes
     from ..job import job_document
     from ..report import write_reports
 
-    files = write_reports(job, out_dir)
+    # The JSON is built first and written with the HTML and PDF as one unit: a failure of
+    # any of the three keeps the old folder's three files as they were.
     doc = json.dumps(job_document(job), indent=2, allow_nan=False, ensure_ascii=False)
-    path = Path(out_dir) / REPORT_JSON
-    path.write_text(doc + "\n", encoding="utf-8")
-    return [files.html, files.pdf, path]
+    files = write_reports(job, out_dir, extra={REPORT_JSON: doc + "\n"})
+    return [files.html, files.pdf, Path(out_dir) / REPORT_JSON]
 
 
 def write_tune_report(

@@ -16,6 +16,7 @@ Examples
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,7 +47,8 @@ class ReportFiles:
 
 
 def write_report_files(
-    job: JobResult, *, html: str | Path | None = None, pdf: str | Path | None = None
+    job: JobResult, *, html: str | Path | None = None, pdf: str | Path | None = None,
+    extra: Mapping[str | Path, bytes | str] | None = None,
 ) -> ReportFiles:
     """Write the HTML and/or PDF report of ``job`` to the given paths.
 
@@ -63,6 +65,8 @@ def write_report_files(
         Where to write the HTML report (parent directories are created).
     pdf : str or Path, optional
         Where to write the PDF report.
+    extra : mapping of path to bytes or str, optional
+        Further files written in the same unit (``report.json`` of a report folder).
 
     Returns
     -------
@@ -78,17 +82,20 @@ def write_report_files(
     pdf_path = None if pdf is None else Path(pdf)
     # Render both documents before touching the disk, then write them as one unit: a
     # failure of either (typst, a full disk, a file-size limit) keeps the old pair intact.
-    contents: dict[Path, bytes | str] = {}
+    contents: dict[str | Path, bytes | str] = {}
     if html_path is not None:
         contents[html_path] = render_html(job, figures=figures)
     if pdf_path is not None:
         contents[pdf_path] = render_pdf(job, figures=figures)
+    contents.update(extra or {})
     atomic_write_many(contents)
     return ReportFiles(html=html_path, pdf=pdf_path)
 
 
-def write_reports(job_result: JobResult, out_dir: str | Path) -> ReportFiles:
-    """Write ``report.html`` and ``report.pdf`` of a job into ``out_dir``.
+def write_reports(
+    job_result: JobResult, out_dir: str | Path, *, extra: Mapping[str, bytes | str] | None = None
+) -> ReportFiles:
+    """Write ``report.html`` and ``report.pdf`` of a job into ``out_dir``, as one unit.
 
     This is what ``lyapforce tune --report DIR`` calls.
 
@@ -98,10 +105,14 @@ def write_reports(job_result: JobResult, out_dir: str | Path) -> ReportFiles:
         The computed job (from :func:`lyapforce.job.run_job`).
     out_dir : str or Path
         Directory, created if missing.
+    extra : mapping of file name to bytes or str, optional
+        Further files of the folder written in the same unit (``{"report.json": ...}``):
+        when any of them cannot be written, all keep their previous contents.
 
     Returns
     -------
     ReportFiles
     """
     out = Path(out_dir)
-    return write_report_files(job_result, html=out / "report.html", pdf=out / "report.pdf")
+    return write_report_files(job_result, html=out / "report.html", pdf=out / "report.pdf",
+                              extra={out / name: content for name, content in (extra or {}).items()})
