@@ -40,6 +40,7 @@ from .limits import (
     allow_large_work,
     check_campaign,
     check_planned_simulation,
+    check_workers,
     large_work_allowed,
 )
 from .simulate import (
@@ -464,7 +465,8 @@ def summarize(runs: Sequence[CampaignRun]) -> CampaignSummary:
 
 # --------------------------------------------------------------------------- campaign
 def campaign_size(
-    problem: Problem, runs: int, *, duration: float | None = None, sample_period: float | None = None
+    problem: Problem, runs: int, *, duration: float | None = None, sample_period: float | None = None,
+    workers: int | None = None,
 ) -> WorkEstimate:
     """Estimate a campaign's work and refuse it above the caps of :mod:`lyapforce.limits`.
 
@@ -478,6 +480,9 @@ def campaign_size(
         Number of runs.
     duration, sample_period : float, optional
         Overrides of the problem's settings, s.
+    workers : int, optional
+        Local worker processes asked for, checked against
+        :func:`lyapforce.limits.check_workers` (None: not checked).
 
     Returns
     -------
@@ -486,13 +491,17 @@ def campaign_size(
     Raises
     ------
     WorkLimitError
-        Above a cap (unless :func:`lyapforce.limits.allow_large_work` is active).
+        Above a cap (unless :func:`lyapforce.limits.allow_large_work` is active; the memory
+        and hard worker limits apply even then).
     """
     sim = problem.simulation
     T = sim.sample_period if sample_period is None else float(sample_period)
     d = sim.duration if duration is None else float(duration)
     per_run = check_planned_simulation(d, T, continuous_step=DEFAULT_CONTINUOUS_STEP)
-    return check_campaign(int(runs), per_run.steps)
+    est = check_campaign(int(runs), per_run.steps)
+    if workers is not None:
+        check_workers(workers, runs)
+    return est
 
 
 def run_campaign(
@@ -529,7 +538,10 @@ def run_campaign(
         Address of a running Dask scheduler (``tcp://host:8786``); the runs go there.
     workers : int
         Worker processes of the process pool or of the LocalCluster (one thread each); 0
-        runs everything in this process. Ignored when ``scheduler`` is given.
+        runs everything in this process. Ignored when ``scheduler`` is given. No more
+        processes than runs are started, and more than
+        :data:`lyapforce.limits.WORKERS_PER_CPU` per CPU are refused
+        (:func:`lyapforce.limits.check_workers`).
     seed : int
         Seed of the sampling (:func:`sample_campaign`).
     scenario : str
@@ -581,6 +593,8 @@ def run_campaign(
         sample_period=problem.simulation.sample_period if sample_period is None else sample_period,
     )
     campaign_size(problem, runs, duration=sim_spec.duration, sample_period=sim_spec.sample_period)
+    if scheduler is None:  # a local pool or cluster: no more processes than runs, and a capped number
+        workers = check_workers(workers, runs)
     if scheduler is not None:
         scheduler_address(scheduler)  # refused before any sampling or connecting
     samples = sample_campaign(problem, runs, uncertainty=uncertainty, seed=seed)

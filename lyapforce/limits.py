@@ -7,7 +7,10 @@ stated cap with a :class:`~lyapforce.errors.WorkLimitError` that gives the estim
 flag to override it. The caps are about a hundred times the default problem's work.
 
 The override is scoped: :func:`allow_large_work` (the CLI's ``lyapforce --force ...``)
-lifts the caps inside a ``with`` block, for the current thread or task only.
+lifts the caps inside a ``with`` block, for the current thread or task only. Two limits
+stay even then: work whose estimated memory exceeds this machine's physical memory, and a
+pool of more worker processes than :data:`HARD_WORKERS_PER_CPU` per CPU (a fork bomb, not
+a campaign).
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import math
+import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -35,6 +39,12 @@ __all__ = [
     "check_campaign",
     "check_samples",
     "MAX_BOUND_SAMPLES",
+    "BYTES_PER_CAMPAIGN_RUN",
+    "WORKERS_PER_CPU",
+    "HARD_WORKERS_PER_CPU",
+    "cpu_count",
+    "physical_memory",
+    "check_workers",
 ]
 
 #: Integration steps of one simulation (the default problem: 5 000).
@@ -48,6 +58,13 @@ MAX_CAMPAIGN_STEPS = 50_000_000
 STEPS_PER_SECOND = 8_000.0
 #: Measured memory of one recorded control sample (traces kept for plots and metrics), bytes.
 BYTES_PER_SAMPLE = 1_600.0
+#: Measured memory of one campaign run kept until the end (its drawn sample, about 0.5 kB,
+#: and its result with metrics, about 1.2 kB), bytes.
+BYTES_PER_CAMPAIGN_RUN = 2_000.0
+#: Local worker processes allowed per CPU of this machine (more only slows the runs down).
+WORKERS_PER_CPU = 4
+#: Worker processes per CPU that not even ``--force`` allows.
+HARD_WORKERS_PER_CPU = 32
 #: What a refusal tells the user to do to run the work anyway.
 OVERRIDE_HINT = "put --force before the command (lyapforce --force simulate ...) to run it anyway"
 
@@ -65,7 +82,7 @@ class WorkEstimate:
     runs : int
         Simulations.
     memory_bytes : float
-        Memory of the recorded traces, bytes.
+        Memory of what the work keeps (recorded traces, a campaign's samples and results), bytes.
     seconds : float
         Wall time on one core, s.
     """
@@ -77,7 +94,7 @@ class WorkEstimate:
 
     def describe(self) -> str:
         """The estimate in words (``"about 2e+07 steps, 3.2 GB, 40 min"``)."""
-        mem = f"{_size(self.memory_bytes)} of traces, " if self.memory_bytes > 0 else ""
+        mem = f"{_size(self.memory_bytes)} in memory, " if self.memory_bytes > 0 else ""
         return (f"about {self.steps:.3g} integration steps in {self.runs:.3g} run(s), "
                 f"{mem}{_duration(self.seconds)} on one core")
 
@@ -133,6 +150,74 @@ def _refuse_above_cap(over: bool, field: str, message: str, command: str = "simu
         raise WorkLimitError(field, f"{message}, or {OVERRIDE_HINT.replace('simulate', command)}.")
 
 
+def cpu_count() -> int:
+    """CPUs this process may run on (at least 1)."""
+    try:
+        return max(len(os.sched_getaffinity(0)), 1)
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return max(os.cpu_count() or 1, 1)
+
+
+def physical_memory() -> float:
+    """This machine's physical memory, bytes (infinite when it cannot be read)."""
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE")) * float(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, OSError, ValueError):  # pragma: no cover - not POSIX
+        return math.inf
+
+
+def _refuse_beyond_memory(est: WorkEstimate, field: str, message: str) -> None:
+    """Refuse work whose memory estimate exceeds physical memory, whatever ``--force`` says:
+    it would allocate until the system kills it."""
+    mem = physical_memory()
+    if est.memory_bytes > mem:
+        raise WorkLimitError(field, f"{message} need about {_size(est.memory_bytes)} of memory, more than "
+                                    f"this machine's {_size(mem)}; --force does not lift this limit.")
+
+
+def check_workers(workers: int, runs: int | None = None, *, field: str = "--workers") -> int:
+    """The size of a local pool of ``workers`` processes for ``runs`` runs, or a refusal.
+
+    No more processes than runs are started. More than :data:`WORKERS_PER_CPU` per CPU
+    is refused (unless :func:`allow_large_work` is active) and more than
+    :data:`HARD_WORKERS_PER_CPU` per CPU always.
+
+    Parameters
+    ----------
+    workers : int
+        Worker processes asked for (0: none, the runs go in this process).
+    runs : int, optional
+        Runs to share out.
+    field : str
+        The setting named in the message.
+
+    Returns
+    -------
+    int
+        ``min(workers, runs)``.
+
+    Raises
+    ------
+    WorkLimitError
+        Above a cap.
+    """
+    workers = int(workers)
+    cpus = cpu_count()
+    hard = HARD_WORKERS_PER_CPU * cpus
+    if workers > hard:
+        raise WorkLimitError(field, f"{workers:.3g} worker processes on {cpus} CPU(s) is more than "
+                                    f"{hard} ({HARD_WORKERS_PER_CPU} per CPU), a limit --force does not "
+                                    f"lift; use at most {WORKERS_PER_CPU * cpus}.")
+    _refuse_above_cap(
+        workers > WORKERS_PER_CPU * cpus,
+        field,
+        f"{workers} worker processes on {cpus} CPU(s) is more than the cap of {WORKERS_PER_CPU * cpus} "
+        f"({WORKERS_PER_CPU} per CPU), and more only slow the runs down. Use fewer",
+        "campaign",
+    )
+    return workers if runs is None else min(workers, max(int(runs), 1))
+
+
 def check_simulation(duration: float, step: float, *, field: str = "simulation") -> WorkEstimate:
     """Estimate one simulation and refuse it above :data:`MAX_SIMULATION_STEPS`.
 
@@ -152,7 +237,7 @@ def check_simulation(duration: float, step: float, *, field: str = "simulation")
     Raises
     ------
     WorkLimitError
-        Above the cap, unless :func:`allow_large_work` is active.
+        Above the cap, unless :func:`allow_large_work` is active; beyond physical memory always.
     """
     steps = _steps(duration, step)
     est = WorkEstimate(steps, 1, steps * BYTES_PER_SAMPLE, steps / STEPS_PER_SECOND)
@@ -162,6 +247,7 @@ def check_simulation(duration: float, step: float, *, field: str = "simulation")
         f"a run of {duration:g} s with a step of {step:g} s is {est.describe()}; the cap is "
         f"{MAX_SIMULATION_STEPS:.3g} steps. Shorten the duration or lengthen the sample period",
     )
+    _refuse_beyond_memory(est, field, f"the traces of a run of {duration:g} s with a step of {step:g} s")
     return est
 
 
@@ -207,10 +293,10 @@ def check_campaign(runs: int, steps_per_run: int, *, field: str = "--runs") -> W
     Raises
     ------
     WorkLimitError
-        Above a cap, unless :func:`allow_large_work` is active.
+        Above a cap, unless :func:`allow_large_work` is active; beyond physical memory always.
     """
     total = int(runs) * int(steps_per_run)
-    est = WorkEstimate(total, int(runs), 0.0, total / STEPS_PER_SECOND)
+    est = WorkEstimate(total, int(runs), int(runs) * BYTES_PER_CAMPAIGN_RUN, total / STEPS_PER_SECOND)
     _refuse_above_cap(
         runs > MAX_CAMPAIGN_RUNS or total > MAX_CAMPAIGN_STEPS,
         field,
@@ -219,6 +305,8 @@ def check_campaign(runs: int, steps_per_run: int, *, field: str = "--runs") -> W
         "ones",
         "campaign",
     )
+    # The runs' samples and results are all kept: an impossible size is refused even with --force.
+    _refuse_beyond_memory(est, field, f"the samples and results of {runs:.3g} runs")
     return est
 
 

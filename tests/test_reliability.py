@@ -506,10 +506,73 @@ class TestCaps:
             check_samples(10**7)
 
     def test_override_is_scoped(self) -> None:
+        # just above the step cap (and far below any machine's memory)
         with allow_large_work():
-            assert check_simulation(1e9, 1e-3).steps == 10**12
+            assert check_simulation(1001.0, 1e-3).steps == 1_001_000
         with pytest.raises(WorkLimitError):
-            check_simulation(1e9, 1e-3)
+            check_simulation(1001.0, 1e-3)
+
+    def test_force_does_not_lift_the_memory_limit(self, monkeypatch: pytest.MonkeyPatch) -> None:
+        import lyapforce.limits as limits
+
+        monkeypatch.setattr(limits, "physical_memory", lambda: 1e9)  # a 1 GB machine
+        with allow_large_work():
+            n = int(1e9 / limits.BYTES_PER_CAMPAIGN_RUN)
+            assert check_campaign(n, 10).memory_bytes <= 1e9  # at the limit: allowed
+            with pytest.raises(WorkLimitError, match="memory.*--force does not lift") as info:
+                check_campaign(n + 1, 10)
+            assert info.value.field == "--runs" and "1 GB" in str(info.value)
+            with pytest.raises(WorkLimitError, match="memory"):
+                check_simulation(1e9, 1e-3)
+
+    def test_forced_runaway_campaign_refused_at_once(self) -> None:
+        t0 = time.perf_counter()
+        r = runner.invoke(app, ["--force", "campaign", "--runs", "1" + "0" * 23])
+        assert r.exit_code == 2, r.output
+        assert r.stderr.startswith("error: --runs:") and "memory" in r.stderr
+        assert len(r.stderr.splitlines()) == 1 and time.perf_counter() - t0 < 10.0
+
+    def test_workers_cap_on_both_sides(self) -> None:
+        from lyapforce.limits import HARD_WORKERS_PER_CPU, WORKERS_PER_CPU, check_workers, cpu_count
+
+        cap, hard = WORKERS_PER_CPU * cpu_count(), HARD_WORKERS_PER_CPU * cpu_count()
+        assert check_workers(cap) == cap
+        assert check_workers(cap, runs=3) == min(cap, 3)  # no more processes than runs
+        assert check_workers(0, runs=3) == 0
+        with pytest.raises(WorkLimitError, match=f"on {cpu_count()} CPU.*--force") as info:
+            check_workers(cap + 1)
+        assert info.value.field == "--workers"
+        with allow_large_work():
+            assert check_workers(hard) == hard
+            with pytest.raises(WorkLimitError, match="--force does not lift"):
+                check_workers(hard + 1)
+
+    @pytest.mark.parametrize("force", [[], ["--force"]], ids=["plain", "forced"])
+    def test_fork_bomb_refused_before_choosing_gains(self, force: list[str]) -> None:
+        t0 = time.perf_counter()
+        r = runner.invoke(app, [*force, "campaign", "--runs", "3", "--workers", "100000"])
+        assert r.exit_code == 2, r.output
+        assert r.stderr.startswith("error: --workers:") and "CPU" in r.stderr
+        assert time.perf_counter() - t0 < 10.0
+
+    def test_pool_is_no_larger_than_the_runs(self, monkeypatch: pytest.MonkeyPatch) -> None:
+        import lyapforce.campaign as campaign
+        from lyapforce.campaign import run_campaign
+        from lyapforce.limits import WORKERS_PER_CPU, cpu_count
+
+        started: list[int] = []
+
+        def pool(problem, gains, samples, kwargs, workers, bar, results):  # noqa: ANN001
+            started.append(workers)  # the pool's size, instead of forking it
+            return "processes", workers
+
+        monkeypatch.setattr(campaign, "_run_pool", pool)
+        asked = min(4, WORKERS_PER_CPU * cpu_count())
+        res = run_campaign(default_problem(), Gains(2000.0, 200.0, 1.0, 5.0), runs=2, workers=asked,
+                           duration=0.01)
+        assert started == [2] and res.workers == 2
+        with pytest.raises(WorkLimitError, match="--workers"):
+            run_campaign(default_problem(), Gains(2000.0, 200.0, 1.0, 5.0), runs=2, workers=100_000)
 
     def test_force_flag_lifts_the_cap(self) -> None:
         refused = runner.invoke(app, ["bounds", "--samples", "2000000", "--robot", "nosuch"])

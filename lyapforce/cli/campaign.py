@@ -12,6 +12,7 @@ from typing import Annotated, Any
 
 import typer
 
+from ..limits import WORKERS_PER_CPU
 from ..spec import to_dict
 from ._common import (
     Overrides,
@@ -73,7 +74,8 @@ def campaign_command(
         str | None, typer.Option("--scheduler", help="Address of a Dask scheduler (default: local processes).")
     ] = None,
     workers: Annotated[
-        int, typer.Option("--workers", min=0, help="Local worker processes (0: run in this process).")
+        int, typer.Option("--workers", min=0, help=f"Local worker processes (0: run in this process; at "
+                          f"most {WORKERS_PER_CPU} per CPU; no more are started than --runs).")
     ] = 2,
     scenario: Annotated[str, typer.Option("--scenario", help="Scenario of every run.")] = "unplanned",
     controller: Annotated[str, typer.Option("--controller", help="paper or full.")] = "paper",
@@ -92,7 +94,8 @@ def campaign_command(
     prob = simulated_problem(flags.load(problem), quiet)
     from ..campaign import campaign_size, scheduler_address
 
-    campaign_size(prob, runs, duration=duration)  # refuse runaway work before tuning
+    campaign_size(prob, runs, duration=duration,  # refuse runaway work before tuning
+                  workers=None if scheduler is not None else workers)
     if scheduler is not None:
         scheduler_address(scheduler)  # and a malformed --scheduler
     show = False if quiet else None
