@@ -676,7 +676,8 @@ def _run_pool(
                 if nxt is not None:
                     inflight.add(pool.submit(run_sample, problem, gains, nxt, **kwargs))
     except BaseException:
-        _stop_pool(pool, inflight)
+        with _sigint_deferred(reraise=False):  # a second Ctrl-C cannot leave workers behind
+            _stop_pool(pool, inflight)
         raise
     pool.shutdown(wait=True)
     return "processes", workers

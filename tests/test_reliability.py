@@ -158,14 +158,19 @@ class TestInterrupts:
             time.sleep(0.05)
 
     @staticmethod
-    def _interrupt_campaign(extra: list[str], wait_children: int) -> tuple[int, float, str, list[int]]:
+    def _interrupt_campaign(extra: list[str], wait_children: int,
+                            gap: float | None = None) -> tuple[int, float, str, list[int]]:
         return TestInterrupts._interrupt(
-            ["campaign", "--runs", "100000", "--duration", "0.01", "--quiet", *GAINS, *extra], wait_children
+            ["campaign", "--runs", "100000", "--duration", "0.01", "--quiet", *GAINS, *extra], wait_children,
+            gap,
         )
 
     @staticmethod
-    def _interrupt(args: list[str], wait_children: int) -> tuple[int, float, str, list[int]]:
-        """Start ``lyapforce ARGS``, Ctrl-C its process group once it works; (rc, s to exit, stderr, left)."""
+    def _interrupt(args: list[str], wait_children: int,
+                   gap: float | None = None) -> tuple[int, float, str, list[int]]:
+        """Start ``lyapforce ARGS``, Ctrl-C its process group once it works; (rc, s to exit, stderr, left).
+
+        With ``gap``, a second Ctrl-C follows the first after ``gap`` s (a double press)."""
         import psutil
 
         env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
@@ -189,6 +194,10 @@ class TestInterrupts:
             assert p.poll() is None, p.stderr.read().decode()
             os.killpg(pg, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole group
             t1 = time.time()
+            if gap is not None:
+                time.sleep(gap)
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(pg, signal.SIGINT)
             _, err = p.communicate(timeout=30)
             took = time.time() - t1
             time.sleep(0.3)
@@ -254,6 +263,46 @@ class TestInterrupts:
         assert rc == 130, err
         assert err.strip().endswith("error: interrupted."), err
         assert took < 5.0, took
+        assert left == []
+
+    # A command that takes a Ctrl-C, with a second one sent at a chosen point of the ending.
+    _DOUBLE = (
+        "import os, signal, sys, time, typer\n"
+        "import lyapforce.cli as cli\n"
+        "from lyapforce.cli import app, main\n"
+        "from lyapforce.cli._common import guarded\n"
+        "def again():\n"
+        "    os.kill(os.getpid(), signal.SIGINT); time.sleep(0.05)\n"
+        "@app.command('boom')\n"
+        "@guarded\n"
+        "def boom():\n"
+        "    os.kill(os.getpid(), signal.SIGINT); time.sleep(5)\n"
+        "real_end, real_echo = cli._end_helpers, typer.echo\n"
+        "def end(timeout=0.5):\n"
+        "    if WHERE == 'helpers': again()\n"
+        "    real_end(timeout)\n"
+        "def echo(*a, **k):\n"
+        "    if WHERE == 'line': again()\n"
+        "    real_echo(*a, **k)\n"
+        "cli._end_helpers, typer.echo = end, echo\n"
+        "sys.argv = ['lyapforce', 'boom']\n"
+        "main()\n"
+    )
+
+    @pytest.mark.parametrize("where", ["line", "helpers"])
+    def test_a_second_ctrl_c_while_ending_is_ignored(self, where: str) -> None:
+        env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
+        r = subprocess.run([sys.executable, "-c", f"WHERE = {where!r}\n" + self._DOUBLE], capture_output=True,
+                           text=True, env=env, cwd=ROOT, timeout=60)
+        assert r.returncode == 130, r.stderr
+        assert r.stderr == "error: interrupted.\n"
+
+    @pytest.mark.slow
+    @pytest.mark.parametrize("gap", [0.005, 0.01, 0.02], ids=["5ms", "10ms", "20ms"])
+    def test_double_ctrl_c_stops_a_campaign_with_one_line(self, gap: float) -> None:
+        rc, took, err, left = self._interrupt_campaign(["--workers", "2"], wait_children=2, gap=gap)
+        assert rc == 130, err
+        assert err == "error: interrupted.\n"  # no traceback
         assert left == []
 
     @pytest.mark.slow

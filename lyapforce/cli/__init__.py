@@ -108,22 +108,34 @@ def main() -> None:
     """Entry point of the ``lyapforce`` console script.
 
     A Ctrl-C before a command's body runs (while its modules import) exits 130 with one
-    line, as inside a command (:func:`lyapforce.cli._common.guarded`). After an interrupt
-    the process ends at once (``os._exit``) once its output is flushed: the command has
-    already shut down what it started, and waiting for library threads to wind down at
-    interpreter exit could take seconds.
+    line, as inside a command (:func:`lyapforce.cli._common.guarded`). Once a command ends
+    on an interrupt, further Ctrl-Cs are ignored (a double press cannot cut the ending
+    short or print a traceback): the helpers this process started are ended, the output
+    flushed, and the process ends at once (``os._exit``): the command has already shut
+    down what it started, and waiting for library threads to wind down at interpreter exit
+    could take seconds.
     """
     import os
+    import signal
     import sys
 
+    from . import _common
+
+    _common.IGNORE_SIGINT_WHEN_ENDING = True
     try:
-        app()
-        return
-    except KeyboardInterrupt:
+        try:
+            app()
+            return
+        except KeyboardInterrupt:  # outside a command's body
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        except SystemExit as exc:
+            if exc.code != 130:
+                raise
+    except KeyboardInterrupt:  # a second Ctrl-C in the first one's handling: that was enough
+        pass
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if not _common.interrupt_reported:  # typer turns an interrupt outside the body into exit 130
         sys.stderr.write("error: interrupted.\n")
-    except SystemExit as exc:
-        if exc.code != 130:
-            raise
     _end_helpers()
     for stream in (sys.stdout, sys.stderr):
         try:

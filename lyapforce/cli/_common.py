@@ -7,7 +7,9 @@ import functools
 import inspect
 import json
 import os
+import signal
 import sys
+import threading
 import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -110,6 +112,22 @@ def _silence_stdout() -> None:
         pass
 
 
+#: Set by the console script (:func:`lyapforce.cli.main`): once a command ends on an interrupt,
+#: the process exits next, so a second Ctrl-C is ignored rather than cutting the ending short.
+#: Off in-process (tests, notebooks), where the handler is left as it was.
+IGNORE_SIGINT_WHEN_ENDING = False
+#: Whether the line ``error: interrupted.`` has been printed (so that it is printed once).
+interrupt_reported = False
+
+
+def _ending_on_interrupt() -> None:
+    global interrupt_reported
+    if IGNORE_SIGINT_WHEN_ENDING and threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    typer.echo("error: interrupted.", err=True)
+    interrupt_reported = True
+
+
 def guarded(fn: F) -> F:
     """Decorator for command bodies: errors, warnings and interrupts become one line each.
 
@@ -140,7 +158,7 @@ def guarded(fn: F) -> F:
             finally:
                 _print_warnings(caught)
         except KeyboardInterrupt:
-            typer.echo("error: interrupted.", err=True)
+            _ending_on_interrupt()
             raise typer.Exit(INTERRUPTED) from None
         except BrokenPipeError:
             _silence_stdout()
@@ -157,7 +175,7 @@ def guarded(fn: F) -> F:
         except Exception as exc:  # a Ctrl-C wrapped by a library (numba: SystemError from it)
             if not interrupted(exc):
                 raise
-            typer.echo("error: interrupted.", err=True)
+            _ending_on_interrupt()
             raise typer.Exit(INTERRUPTED) from None
 
     return wrapper  # type: ignore[return-value]
