@@ -17,7 +17,7 @@ import tempfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
-__all__ = ["OutputError", "atomic_write", "atomic_write_many", "check_writable", "io_error"]
+__all__ = ["OutputError", "atomic_write", "atomic_write_many", "check_writable", "io_error", "not_a_file"]
 
 from .errors import LyapforceError
 
@@ -40,6 +40,33 @@ def io_error(path: str | Path, exc: OSError, doing: str = "write") -> OutputErro
     """
     cause = exc.strerror or str(exc) or type(exc).__name__
     return OutputError(f"cannot {doing} {str(path)!r}: {cause}. Free space or choose another path.")
+
+
+def not_a_file(path: str | Path) -> str | None:
+    """Why ``path`` cannot be read as a regular file, in words (None: it can be tried).
+
+    Parameters
+    ----------
+    path : str or Path
+        An input file (a problem file, a URDF).
+
+    Returns
+    -------
+    str or None
+        ``"not found"``, ``"is a folder"``, ``"is not a regular file (a device, pipe or
+        socket)"`` or None for a regular file.
+    """
+    p = Path(path)
+    try:
+        if p.is_dir():
+            return "is a folder"
+        if not p.exists():
+            return "not found"
+        if not p.is_file():
+            return "is not a regular file (a device, pipe or socket)"
+    except OSError as exc:  # e.g. a path through a file ("/etc/passwd/x")
+        return f"cannot be read ({exc.strerror or exc})"
+    return None
 
 
 def check_writable(path: str | Path, *, folder: bool = False) -> Path:

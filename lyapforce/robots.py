@@ -67,17 +67,22 @@ its Jacobian time variation (``∂J/∂q_k = J̇(q, e_k)``), both linear in the 
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import math
+import os
 import sys
+import tempfile
+import warnings
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from . import tolerances as tol
+from ._io import not_a_file
 from .errors import RobotModelError, SpecError
 from .spec import (
     ARM_BRANCHES,
@@ -788,14 +793,54 @@ def example_robot_data_dir() -> Path:
     )
 
 
+#: Longest excerpt of what the URDF parser printed that an error message quotes, characters.
+PARSER_SAYS_MAX = 200
+
+
+@contextlib.contextmanager
+def _parser_output() -> Iterator[list[str]]:
+    """Hold what C++ libraries write to file descriptor 2 (urdfdom prints its own error
+    lines there) while the block runs; the list receives it, as one line, at the end."""
+    said: list[str] = []
+    try:
+        sys.stderr.flush()
+        tmp = tempfile.TemporaryFile()
+    except (OSError, ValueError):  # no stderr, or no room for a temporary file: let it print
+        yield said
+        return
+    with tmp:
+        saved = os.dup(2)
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield said
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            text = " ".join(tmp.read(64 * 1024).decode("utf-8", "replace").split())
+            text = text.removeprefix("Error:").strip()
+            if len(text) > PARSER_SAYS_MAX:
+                text = text[: PARSER_SAYS_MAX - 1].rstrip() + "…"
+            said.append(text)
+
+
 def _build_urdf_model(path: Path):  # noqa: ANN202 - pinocchio.Model
     pin = _pin()
-    if not path.is_file():
-        raise RobotModelError(f"URDF file {str(path)!r} not found.")
-    try:
-        return pin.buildModelFromUrdf(str(path))
-    except Exception as exc:  # pinocchio raises ValueError/RuntimeError on a bad URDF
-        raise RobotModelError(f"cannot read URDF {str(path)!r}: {exc}") from None
+    why = not_a_file(path)
+    if why is not None:
+        raise RobotModelError(f"URDF file {str(path)!r} {why}; give the path of a URDF file.")
+    model, error = None, ""
+    with _parser_output() as said:
+        try:
+            model = pin.buildModelFromUrdf(str(path))
+        except Exception as exc:  # pinocchio raises ValueError/RuntimeError on a bad URDF
+            error = f"cannot read URDF {str(path)!r}: {str(exc).rstrip('.')}"
+    told = said[0] if said else ""
+    if model is None:
+        raise RobotModelError(error + (f" (the URDF parser said: {told})." if told else "."))
+    if told:  # a model was built, but the parser had something to say: one warning line
+        warnings.warn(f"the URDF parser said about {str(path)!r}: {told}", RuntimeWarning, stacklevel=2)
+    return model
 
 
 def _reduce(model, lock: Sequence[str], values: Sequence[float], *, name: str):  # noqa: ANN001, ANN202

@@ -401,6 +401,50 @@ class TestStrictLoader:
             assert load_problem(path).name
 
 
+# ------------------------------------------------------------------ URDF inputs
+URDF_ARGS = ["--frame", "tool0", "--lock", "", "--workspace", "0.3:0.5,-0.1:0.1,0.1:0.2"]
+
+
+def _special_paths(tmp_path: Path) -> dict[str, tuple[Path, str]]:
+    """A folder, a device and a named pipe, with what the message should call them."""
+    fifo = tmp_path / "pipe.toml"
+    os.mkfifo(fifo)
+    folder = tmp_path / "folder.toml"
+    folder.mkdir()
+    return {"folder": (folder, "is a folder"), "device": (Path("/dev/zero"), "not a regular file"),
+            "fifo": (fifo, "not a regular file")}
+
+
+class TestUrdfInput:
+    def test_parser_lines_go_into_the_one_error_line(self) -> None:
+        r = _cli("bounds", "--urdf", "/etc/passwd", *URDF_ARGS, timeout=60)
+        assert r.returncode == 2, r.stderr
+        lines = r.stderr.splitlines()
+        assert len(lines) == 1, r.stderr  # urdfdom's own lines are not printed before ours
+        assert lines[0].startswith("error: ") and "/etc/passwd" in lines[0]
+        assert "the URDF parser said: " in lines[0] and "XML_ERROR" in lines[0]
+
+    def test_parser_output_is_held_and_truncated(self, capfd: pytest.CaptureFixture[str]) -> None:
+        from lyapforce.errors import RobotModelError
+        from lyapforce.robots import PARSER_SAYS_MAX, load_urdf
+
+        with pytest.raises(RobotModelError, match="the URDF parser said") as info:
+            load_urdf("/etc/passwd", "tool0")
+        assert capfd.readouterr().err == ""  # nothing reached file descriptor 2
+        said = str(info.value).split("the URDF parser said: ", 1)[1]
+        assert "\n" not in said and len(said) <= PARSER_SAYS_MAX + 2
+        os.write(2, b"after\n")  # and file descriptor 2 is ours again
+        assert capfd.readouterr().err == "after\n"
+
+    @pytest.mark.parametrize("kind", ["folder", "device", "fifo"])
+    def test_a_urdf_that_is_not_a_file_is_named_as_such(self, tmp_path: Path, kind: str) -> None:
+        path, what = _special_paths(tmp_path)[kind]
+        with watchdog(20):  # a FIFO must not be opened (it would block)
+            r = runner.invoke(app, ["bounds", "--urdf", str(path), *URDF_ARGS])
+        assert r.exit_code == 2, r.output
+        assert what in r.stderr and "not found" not in r.stderr and str(path) in r.stderr
+
+
 # ------------------------------------------------------------------ 5: normals, scaled first
 class TestNormals:
     @pytest.mark.parametrize("v, expect", [([0, 0, -1e200], (0.0, 0.0, -1.0)), ([0, 0, 1e-200], (0.0, 0.0, 1.0)),
