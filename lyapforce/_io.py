@@ -17,7 +17,8 @@ import tempfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
-__all__ = ["OutputError", "atomic_write", "atomic_write_many", "check_writable", "io_error", "not_a_file"]
+__all__ = ["OutputError", "atomic_write", "atomic_write_many", "check_writable", "io_error", "missing_folder",
+           "not_a_file"]
 
 from .errors import LyapforceError
 
@@ -69,6 +70,17 @@ def not_a_file(path: str | Path) -> str | None:
     return None
 
 
+def missing_folder(folder: str | Path) -> str:
+    """The message for an output's folder that is not one: missing, or a file or device."""
+    f = Path(folder)
+    above = f
+    while not (above.exists() or above.is_symlink()) and above.parent != above:
+        above = above.parent  # the nearest thing that exists on the way: a file there is the cause
+    if (above.exists() or above.is_symlink()) and not above.is_dir():
+        return f"{str(above)!r} is not a folder; choose another path."
+    return f"folder {str(f)!r} does not exist; create it or choose another path."
+
+
 def check_writable(path: str | Path, *, folder: bool = False) -> Path:
     """Check, before any work, that ``path`` can be written (or created, for ``folder``).
 
@@ -97,13 +109,15 @@ def check_writable(path: str | Path, *, folder: bool = False) -> Path:
             if probe.parent == probe:
                 break
             probe = probe.parent
+        if probe != p and not probe.is_dir():  # --out /dev/null/x: no folder can go there
+            raise OutputError(f"{str(probe)!r} is not a folder; choose another path.")
     else:
         if p.is_dir():
             raise OutputError(f"{str(p)!r} is a folder; give a file name.")
         _refuse_special(p)
         probe = p.parent if str(p.parent) else Path(".")
         if not probe.is_dir():
-            raise OutputError(f"folder {str(probe)!r} does not exist; create it or choose another path.")
+            raise OutputError(missing_folder(probe))
     if not os.access(probe, os.W_OK | os.X_OK) or not _can_create_in(probe):
         raise OutputError(f"folder {str(probe)!r} is not writable; choose another path.")
     if not folder and p.exists() and not os.access(p, os.W_OK):

@@ -1286,31 +1286,19 @@ def load_robot(spec: RobotSpec) -> Robot:
     """
     if not isinstance(spec, RobotSpec):
         raise RobotModelError(f"load_robot expects a RobotSpec, got {type(spec).__name__}.")
-    name = spec.name
-    if name != "urdf" and spec.lock and name != "ur5":
-        raise RobotModelError(
-            f"robot.lock: the built-in {name!r} fixes its own locked joints; use name = 'urdf' "
-            "with a URDF file to choose them."
-        )
+    name = spec.name  # RobotSpec has checked the frame, lock and lock_values rules
     if name == "ur5":
         if spec.lock and tuple(spec.lock) != UR5_LOCK:
             raise RobotModelError(f"robot.lock: the UR5 built-in locks {', '.join(UR5_LOCK)}; got {list(spec.lock)}.")
-        vals = spec.lock_values or (0.0, 0.0, 0.0)
-        if len(vals) != 3:
-            raise RobotModelError("robot.lock_values: the UR5 built-in needs three wrist angles (rad).")
-        robot: Robot = ur5(spec.frame or "tool0", vals)
+        robot: Robot = ur5(spec.frame or "tool0", spec.lock_values or (0.0, 0.0, 0.0))
     elif name == "panda":
         robot = panda(spec.frame or "panda_hand_tcp")
     elif name == "puma560":
         robot = puma560(spec.frame or "wrist_center")
     elif name == "point":
-        if spec.frame not in (None, "tool"):
-            raise RobotModelError(f"unknown frame {spec.frame!r} for the point model; its only frame is 'tool'.")
         robot = PointRobot()
     else:
-        if not spec.frame:
-            raise RobotModelError("robot.frame: a URDF robot needs the name of its operational frame.")
-        robot = load_urdf(spec.urdf or "", spec.frame, spec.lock, spec.lock_values)
+        robot = load_urdf(spec.urdf or "", spec.frame or "", spec.lock, spec.lock_values)
     if spec.payload:
         robot = robot.with_payload(spec.payload)
     return robot

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from ._io import not_a_file
 from .errors import SpecError
 
 __all__ = [
@@ -515,6 +516,19 @@ class RobotSpec:
             )
         _set(self, "lock_values", vals)
         _set(self, "payload", _nonnegative("robot.payload", self.payload))
+        # The rules lyapforce.robots.load_robot applies, here too: a problem that validates
+        # is one every command can load.
+        if name == "urdf" and not self.frame:
+            raise SpecError("robot.frame", "a URDF robot needs the name of its operational frame "
+                                           "(a link or joint of the URDF, e.g. frame = \"tool0\").")
+        if self.lock and name not in ("urdf", "ur5"):
+            raise SpecError("robot.lock", f"the built-in {name!r} fixes its own locked joints; use "
+                                          "name = 'urdf' with a URDF file to choose them.")
+        if name == "ur5" and vals and len(vals) != 3:
+            raise SpecError("robot.lock_values", "the UR5 built-in needs three wrist angles (rad).")
+        if name == "point" and self.frame not in (None, "tool"):
+            raise SpecError("robot.frame", f"unknown frame {self.frame!r} for the point model; its only "
+                                           "frame is 'tool'.")
 
 
 #: ``workspace.branch`` meaning "bound every reachable IK branch and keep the worst case".
@@ -1162,16 +1176,15 @@ def load_problem(path: str | Path) -> Problem:
     Raises
     ------
     SpecError
-        If the file is missing, a directory or unreadable, too large, not UTF-8, not valid
-        TOML, or holds an invalid problem. The message names the field and the file.
+        If the file is missing, a folder, a device or pipe, unreadable, too large, not UTF-8,
+        not valid TOML, or holds an invalid problem (a ``robot.urdf`` that is not a regular
+        file included). The message names the field and the file.
     """
     p = Path(path)
     where = f"{str(p)!r}"
-    if p.is_dir():
-        raise SpecError("problem", f"{where} is a directory, not a file; give the path of a TOML "
-                                   "problem file.")
-    if not p.is_file():
-        raise SpecError("problem", f"file {where} not found; give the path of a TOML problem file.")
+    why = not_a_file(p)
+    if why is not None:  # a folder, a device (/dev/zero) or a pipe is not "not found"
+        raise SpecError("problem", f"file {where} {why}; give the path of a TOML problem file.")
     try:
         with p.open("rb") as fh:
             raw = fh.read(MAX_FILE_BYTES + 1)
@@ -1196,7 +1209,12 @@ def load_problem(path: str | Path) -> Problem:
                                    "levels); a problem file has only the tables [bounds], [robot], ....") from None
     data.setdefault("name", p.stem)
     try:
-        return problem_from_dict(data)
+        problem = problem_from_dict(data)
+        urdf = problem.robot.urdf if problem.robot is not None else None
+        why = None if urdf is None else not_a_file(urdf)
+        if why is not None:  # what loading the robot would refuse, said now
+            raise SpecError("robot.urdf", f"URDF file {urdf!r} {why}; give the path of a URDF file.")
+        return problem
     except SpecError as exc:
         raise SpecError(exc.field, f"{exc.message} (in {where})") from None
 

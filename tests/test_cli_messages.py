@@ -22,7 +22,7 @@ POINT = Path(__file__).resolve().parents[1] / "examples" / "point_mass.toml"
 def test_a_directory_as_the_problem_is_named_a_directory(tmp_path):
     res = runner.invoke(app, ["check", str(tmp_path)])
     assert res.exit_code == 2
-    assert "is a directory, not a file" in res.output and "not found" not in res.output
+    assert "is a folder" in res.output and "not found" not in res.output
     res = runner.invoke(app, ["check", str(tmp_path / "missing.toml")])
     assert res.exit_code == 2 and "not found" in res.output
 

@@ -380,6 +380,37 @@ class TestStrictLoader:
         lines = r.stderr.splitlines()
         assert len(lines) == 1 and lines[0].startswith("error: ") and str(path) in lines[0]
 
+    @pytest.mark.parametrize("robot, field, what", [
+        ('name = "urdf"\nurdf = "/dev/zero"\n', "robot.frame", "needs the name of its operational frame"),
+        ('name = "urdf"\nurdf = "/dev/zero"\nframe = "tool0"\n', "robot.urdf", "not a regular file"),
+        ('name = "urdf"\nurdf = "/nonexistent/arm.urdf"\nframe = "tool0"\n', "robot.urdf", "not found"),
+        ('name = "panda"\nlock = ["panda_joint1"]\n', "robot.lock", "fixes its own locked joints"),
+        ('name = "ur5"\nlock = ["a", "b"]\nlock_values = [0.0, 0.0]\n', "robot.lock_values", "three"),
+        ('name = "point"\nframe = "tool0"\n', "robot.frame", "only frame is 'tool'"),
+    ], ids=["urdf-no-frame", "urdf-device", "urdf-missing", "builtin-lock", "ur5-two-values", "point-frame"])
+    def test_validate_refuses_what_the_commands_refuse(self, tmp_path: Path, robot: str, field: str,
+                                                       what: str) -> None:
+        path = _write(tmp_path, BOUNDS + "[robot]\n" + robot)
+        with pytest.raises(SpecError, match=what) as info:
+            load_problem(path)
+        assert info.value.field == field
+        r = runner.invoke(app, ["validate", str(path)])
+        assert r.exit_code == 2 and r.stderr.startswith(f"error: {field}:"), r.output
+
+    @pytest.mark.parametrize("kind", ["folder", "device", "fifo"])
+    def test_a_problem_file_that_is_not_a_file_is_named_as_such(self, tmp_path: Path, kind: str) -> None:
+        path, what = _special_paths(tmp_path)[kind]
+        with watchdog(20), pytest.raises(SpecError, match=what) as info:  # a FIFO is never opened
+            load_problem(path)
+        assert "not found" not in str(info.value) and str(path) in str(info.value)
+
+    @pytest.mark.parametrize("args", [["report", "--out", "/dev/null/x"], ["tune", "--report", "/dev/null/x/y"],
+                                      ["simulate", "--plot", "/dev/null/x.png"]], ids=["out", "report", "plot"])
+    def test_an_output_under_a_file_says_it_is_not_a_folder(self, args: list[str]) -> None:
+        r = runner.invoke(app, args)
+        assert r.exit_code == 2, r.output
+        assert "'/dev/null' is not a folder" in r.stderr and "writable" not in r.stderr
+
     def test_file_size_limit(self, tmp_path: Path) -> None:
         path = _write(tmp_path, BOUNDS + "#" * (MAX_FILE_BYTES + 1) + "\n")
         with pytest.raises(SpecError, match="larger than"):

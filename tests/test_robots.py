@@ -395,9 +395,10 @@ def test_urdf_errors() -> None:
         load_urdf("/nonexistent/robot.urdf", "tool0", [])
     with pytest.raises(RobotModelError, match="outside its limits"):
         load_urdf(path, "tool0", ["wrist_1_joint", "wrist_2_joint", "wrist_3_joint"], [0.0, 0.0, 99.0])
-    with pytest.raises(RobotModelError, match="needs the name of its operational frame"):
+    # refused when the spec is made (so a problem file that validates is one that loads)
+    with pytest.raises(SpecError, match="needs the name of its operational frame"):
         load_robot(RobotSpec(name="urdf", urdf=str(path)))
-    with pytest.raises(RobotModelError, match="fixes its own locked joints"):
+    with pytest.raises(SpecError, match="fixes its own locked joints"):
         load_robot(RobotSpec(name="panda", lock=("panda_joint1",)))
 
 

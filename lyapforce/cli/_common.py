@@ -20,7 +20,7 @@ import numpy as np
 import typer
 
 from .. import _interrupt
-from .._io import OutputError
+from .._io import OutputError, missing_folder
 from ..errors import (
     BoundsCoverageWarning,
     LyapforceError,
@@ -252,7 +252,7 @@ def output_path(path: Path | None, field: str, suffixes: tuple[str, ...]) -> Pat
         raise SpecError(field, f"cannot write {str(path)!r}: use a file name ending in {' or '.join(suffixes)}.")
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
-        raise SpecError(field, f"folder {str(parent)!r} does not exist; create it or choose another path.")
+        raise SpecError(field, missing_folder(parent))
     if not os.access(parent, os.W_OK):
         raise SpecError(field, f"folder {str(parent)!r} is not writable; choose another path.")
     if path.is_dir():

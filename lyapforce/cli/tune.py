@@ -289,9 +289,10 @@ def check_report_dir(path: Path, option: str = "--report") -> None:
         raise SpecError(option, f"{str(path)!r} is a file; give a folder for report.html, "
                                    "report.pdf and report.json.")
     parent = path if path.exists() else path.parent
-    if not parent.exists():
-        raise SpecError(option, f"folder {str(parent)!r} does not exist; create it or choose another path.")
-    from .._io import OutputError, check_writable
+    from .._io import OutputError, check_writable, missing_folder
+
+    if not parent.is_dir():
+        raise SpecError(option, missing_folder(parent))
 
     try:  # a read-only folder fails now, not after the work
         for name in ("report.html", "report.pdf", REPORT_JSON):
