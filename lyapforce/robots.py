@@ -648,9 +648,10 @@ class PinocchioRobot(Robot):
         pin = _pin()
         if model.nq != 3 or model.nv != 3 or model.njoints != 4:
             names = [model.names[i] for i in range(1, model.njoints)]
+            listed = f": {', '.join(names)}" if names else ""
             raise RobotModelError(
-                f"{name}: the model has {model.njoints - 1} joints (nq = {model.nq}, nv = {model.nv}): "
-                f"{', '.join(names)}; lock joints until exactly three one-DOF joints remain "
+                f"{name}: the model has {model.njoints - 1} joints (nq = {model.nq}, nv = {model.nv})"
+                f"{listed}; lock joints until exactly three one-DOF joints remain "
                 "(continuous joints count twice in nq: lock them or replace them by revolute ones)."
             )
         if not model.existFrame(frame):
@@ -902,6 +903,8 @@ def load_urdf(
     RobotModelError
         For a missing or invalid file, an unknown joint or frame (naming the valid ones),
         or a model that does not reduce to three one-DOF joints.
+    SpecError
+        ``robot.urdf``, for a model with fewer than three movable joints.
 
     Notes
     -----
@@ -914,6 +917,11 @@ def load_urdf(
     p = Path(path)
     nm = name or p.stem
     model = _build_urdf_model(p)
+    if model.nv < 3:  # nothing to lock could leave three joints: the file is not an arm's
+        joints = [model.names[i] for i in range(1, model.njoints)]
+        listed = f" ({', '.join(joints)})" if joints else ""
+        raise SpecError("robot.urdf", f"the URDF {str(p)!r} has {model.nv} movable joint(s){listed}; a "
+                                      "positioning arm needs at least three one-DOF joints.")
     if lock_values and len(lock_values) != len(lock):
         raise RobotModelError(f"{nm}: {len(lock_values)} lock values for {len(lock)} locked joints.")
     reduced = _reduce(model, lock, lock_values, name=nm)

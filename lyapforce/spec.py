@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import enum
 import inspect
+import json
 import math
 import re
 import tomllib
@@ -58,6 +59,9 @@ __all__ = [
     "problem_schema_path",
     "unit_vector",
     "positive_number",
+    "shown",
+    "got",
+    "SHOWN_MAX",
     "default_problem",
     "default_problem_path",
     "to_dict",
@@ -75,6 +79,80 @@ Vec3 = tuple[float, float, float]
 MAGNITUDE_MAX = 1.0e15
 
 
+#: Longest rendering of a value that a message quotes, characters: a 400-digit integer or a
+#: long text is cut (the message stays one readable line).
+SHOWN_MAX = 40
+
+
+def shown(value: Any) -> str:
+    """``value`` as a message quotes it: TOML's spelling (``true``, ``'text'``), cut short.
+
+    Parameters
+    ----------
+    value : object
+        A value read from a problem file or a flag.
+
+    Returns
+    -------
+    str
+        At most about :data:`SHOWN_MAX` characters; a longer rendering is cut, with its
+        length said (``"99999…99999 (400 characters)"``).
+    """
+    if isinstance(value, (bool, np.bool_)):
+        text = "true" if value else "false"
+    elif isinstance(value, (int, np.integer)):
+        text = str(int(value))
+    elif isinstance(value, (float, np.floating)):
+        text = repr(float(value))
+    elif value is None:
+        text = "nothing"
+    elif isinstance(value, str):
+        text = repr(value)  # 'text': a TOML literal string
+    else:
+        try:
+            text = json.dumps(value, ensure_ascii=False, allow_nan=True)
+        except (TypeError, ValueError):  # not a TOML value: Python's own spelling
+            text = repr(value)
+    if len(text) > SHOWN_MAX:
+        half = (SHOWN_MAX - 2) // 2
+        text = f"{text[:half]}…{text[-half:]} ({len(text)} characters)"
+    return text
+
+
+def got(value: Any) -> str:
+    """What a message says it got: the value and its type in plain words.
+
+    ``true (a boolean)``, ``5 (an integer)``, ``'' (text)``, ``[1, 2] (a list)``,
+    ``{"a": 1} (a table)``; values are rendered by :func:`shown`.
+
+    Parameters
+    ----------
+    value : object
+        The value refused.
+
+    Returns
+    -------
+    str
+    """
+    if isinstance(value, (bool, np.bool_)):
+        kind = "a boolean"
+    elif isinstance(value, (int, np.integer)):
+        kind = "an integer"
+    elif isinstance(value, (float, np.floating)):
+        kind = "a number"
+    elif isinstance(value, str):
+        kind = "text"
+    elif isinstance(value, Mapping):
+        kind = "a table"
+    elif isinstance(value, (list, tuple)):
+        kind = "a list"
+    elif value is None:
+        return "nothing"
+    else:
+        kind = f"a Python {type(value).__name__}"
+    return f"{shown(value)} ({kind})"
+
+
 def _is_number(value: Any) -> bool:
     # Exact types: a bool is not a number, nor is a string that looks like one.
     return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
@@ -82,14 +160,13 @@ def _is_number(value: Any) -> bool:
 
 def _finite(field_name: str, value: Any) -> float:
     if not _is_number(value):
-        got = f"the text {value!r}" if isinstance(value, str) else f"{type(value).__name__} {value!r}"
-        raise SpecError(field_name, f"expected a number, got {got}; write it without quotes, e.g. 1.5.")
+        raise SpecError(field_name, f"expected a number, got {got(value)}; write it without quotes, e.g. 1.5.")
     try:
         v = float(value)
     except OverflowError:  # an integer beyond the float range
         v = math.inf
     if not math.isfinite(v):
-        raise SpecError(field_name, f"must be a finite number, got {value!r}.")
+        raise SpecError(field_name, f"must be a finite number, got {shown(value)}.")
     if abs(v) > MAGNITUDE_MAX:
         raise SpecError(field_name, f"{v:g} is out of range: numbers must lie within ±{MAGNITUDE_MAX:g}.")
     return v
@@ -131,7 +208,7 @@ def _nonnegative(field_name: str, value: Any) -> float:
 
 def _sequence(field_name: str, value: Any, what: str) -> Sequence[Any]:
     if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, Sequence | np.ndarray):
-        raise SpecError(field_name, f"expected {what}, got {type(value).__name__} {value!r}.")
+        raise SpecError(field_name, f"expected {what}, got {got(value)}.")
     return value
 
 
@@ -145,13 +222,13 @@ def _vec3(field_name: str, value: Any, *, check=_finite) -> Vec3:  # type: ignor
 def _any_finite(field_name: str, value: Any) -> float:
     # A component of a direction: any finite size (the vector is scaled before use).
     if not _is_number(value):
-        raise SpecError(field_name, f"expected a number, got {type(value).__name__} {value!r}.")
+        raise SpecError(field_name, f"expected a number, got {got(value)}.")
     try:
         v = float(value)
     except OverflowError:
         v = math.inf
     if not math.isfinite(v):
-        raise SpecError(field_name, f"must be a finite number, got {value!r}.")
+        raise SpecError(field_name, f"must be a finite number, got {shown(value)}.")
     return v
 
 
@@ -159,7 +236,7 @@ def _text(field_name: str, value: Any, *, optional: bool = False) -> Any:
     if value is None and optional:
         return None
     if not isinstance(value, str):
-        raise SpecError(field_name, f"expected text in quotes, got {type(value).__name__} {value!r}.")
+        raise SpecError(field_name, f"expected text in quotes, got {got(value)}.")
     return value
 
 
@@ -495,7 +572,7 @@ class RobotSpec:
         if name not in ("ur5", "panda", "puma560", "point", "urdf"):
             raise SpecError(
                 "robot.name",
-                f"unknown robot {self.name!r}; choose ur5, panda, puma560, point, or urdf with robot.urdf.",
+                f"unknown robot {shown(self.name)}; choose ur5, panda, puma560, point, or urdf with robot.urdf.",
             )
         _set(self, "name", name)
         if name == "urdf" and not self.urdf:
@@ -527,7 +604,7 @@ class RobotSpec:
         if name == "ur5" and vals and len(vals) != 3:
             raise SpecError("robot.lock_values", "the UR5 built-in needs three wrist angles (rad).")
         if name == "point" and self.frame not in (None, "tool"):
-            raise SpecError("robot.frame", f"unknown frame {self.frame!r} for the point model; its only "
+            raise SpecError("robot.frame", f"unknown frame {shown(self.frame)} for the point model; its only "
                                            "frame is 'tool'.")
 
 
@@ -557,14 +634,14 @@ def validate_branch(field_name: str, branch: Any) -> str:
     if b in _LEGACY_BRANCHES:
         raise SpecError(
             field_name,
-            f"{b!r} no longer names one pose: it did not say which shoulder (left or right) the "
+            f"{shown(b)} no longer names one pose: it did not say which shoulder (left or right) the "
             f"arm works with. Use {WORST_BRANCH} (the default: every reachable branch, worst case) "
             f"or a full branch: {', '.join(ARM_BRANCHES)} (shoulder_elbow).",
         )
     if b not in BRANCH_NAMES:
         raise SpecError(
             field_name,
-            f"unknown inverse-kinematics branch {b!r}; choose {WORST_BRANCH} or one of "
+            f"unknown inverse-kinematics branch {shown(b)}; choose {WORST_BRANCH} or one of "
             f"{', '.join(BRANCH_NAMES[1:])}.",
         )
     return b
@@ -622,7 +699,7 @@ class Workspace:
         if method not in BOUNDS_METHODS:
             raise SpecError(
                 "workspace.method",
-                f"unknown bounds method {method!r}; use {' or '.join(repr(m) for m in BOUNDS_METHODS)} "
+                f"unknown bounds method {shown(method)}; use {' or '.join(repr(m) for m in BOUNDS_METHODS)} "
                 "(sampled: a fast estimate; proven: rigorous bounds, slower).",
             )
 
@@ -783,7 +860,7 @@ class ControllerSpec:
         if self.integral not in INTEGRAL_VARIANTS:
             raise SpecError(
                 "controller.integral",
-                f"unknown variant {self.integral!r}; choose one of {', '.join(INTEGRAL_VARIANTS)}.",
+                f"unknown variant {shown(self.integral)}; choose one of {', '.join(INTEGRAL_VARIANTS)}.",
             )
         for name, unit in (
             ("integral_limit", "N s"), ("contact_threshold", "N"), ("approach_speed_limit", "m/s")
@@ -1049,8 +1126,7 @@ def _check_kind(where: str, kind: Kind, value: Any) -> Any:
         return _finite(where, value)
     if kind is Kind.INTEGER:
         if isinstance(value, bool) or not isinstance(value, int):
-            got = f"the text {value!r}" if isinstance(value, str) else f"{type(value).__name__} {value!r}"
-            raise SpecError(where, f"expected {Kind.INTEGER.value}, got {got}.")
+            raise SpecError(where, f"expected {Kind.INTEGER.value}, got {got(value)}.")
         _finite(where, value)
         return value
     if kind is Kind.TEXT:
@@ -1067,12 +1143,13 @@ def _check_kind(where: str, kind: Kind, value: Any) -> Any:
 def _build(table: str, data: Any, infos: tuple[FieldInfo, ...]) -> Any:
     cls = _TABLES[table]
     if not isinstance(data, Mapping):
-        raise SpecError(table, f"expected a table [{table}], got {type(data).__name__} {data!r}.")
+        raise SpecError(table, f"expected a table [{table}], got {got(data)}.")
     by_name = {i.name: i for i in infos}
     unknown = sorted(set(data) - set(by_name))
     if unknown:
+        key = unknown[0] if len(unknown[0]) <= SHOWN_MAX else unknown[0][: SHOWN_MAX - 1] + "…"
         raise SpecError(
-            f"{table}.{unknown[0]}",
+            f"{table}.{key}",
             f"unknown key in [{table}]; allowed keys are: {', '.join(sorted(by_name))}.",
         )
     missing = [i.name for i in infos if i.required and i.name not in data]
@@ -1089,7 +1166,7 @@ def _build(table: str, data: Any, infos: tuple[FieldInfo, ...]) -> Any:
 
 def _build_limits(data: Any) -> GainLimits:
     if not isinstance(data, Mapping):
-        raise SpecError("limits", f"expected a table [limits], got {type(data).__name__} {data!r}.")
+        raise SpecError("limits", f"expected a table [limits], got {got(data)}.")
     defaults = GainLimits()
     out = {}
     for key, value in data.items():
@@ -1107,7 +1184,7 @@ def _build_limits(data: Any) -> GainLimits:
         elif isinstance(value, list) and len(value) == 2:
             out[key] = Range(_finite(f"{fname}.min", value[0]), _finite(f"{fname}.max", value[1]), fname)
         else:
-            raise SpecError(fname, f"expected {Kind.RANGE.value}, got {value!r}.")
+            raise SpecError(fname, f"expected {Kind.RANGE.value}, got {got(value)}.")
     return GainLimits(**out)
 
 
@@ -1216,7 +1293,9 @@ def load_problem(path: str | Path) -> Problem:
             raise SpecError("robot.urdf", f"URDF file {urdf!r} {why}; give the path of a URDF file.")
         return problem
     except SpecError as exc:
-        raise SpecError(exc.field, f"{exc.message} (in {where})") from None
+        err = SpecError(exc.field, f"{exc.message} (in {where})")
+        err.path = str(p)  # the value came from this file (not from a flag)
+        raise err from None
 
 
 def problem_json_schema() -> dict[str, Any]:

@@ -60,7 +60,7 @@ from .errors import (
     SolverInaccurateWarning,
     SpecError,
 )
-from .spec import DesignSpec, GainLimits, Gains, PlantBounds, Range
+from .spec import MAGNITUDE_MAX, DesignSpec, GainLimits, Gains, PlantBounds, Range
 from .tolerances import (
     SOLVER_FEAS_TOL,
     SYNTHESIS_ACTIVE_LIMIT_RTOL,
@@ -1382,13 +1382,14 @@ def _norm(v: np.ndarray, norm: str) -> float:
 
 
 def _wide_limits(g: Gains) -> GainLimits:
-    """Default repair limits: three decades either side of each given gain."""
-    f = 1e3
+    """Default repair limits: three decades either side of each given gain (within the
+    admitted magnitudes: a limit the user never gave must not be the one refused)."""
+    f, top = 1e3, MAGNITUDE_MAX
     return GainLimits(
-        kp=Range(g.kp / f, g.kp * f, "limits.kp"),
-        kd=Range(g.kd / f, g.kd * f, "limits.kd"),
-        kf=Range(0.0, (1.0 + g.kf) * f, "limits.kf"),
-        ki=Range(g.ki / f, g.ki * f, "limits.ki"),
+        kp=Range(g.kp / f, min(g.kp * f, top), "limits.kp"),
+        kd=Range(g.kd / f, min(g.kd * f, top), "limits.kd"),
+        kf=Range(0.0, min((1.0 + g.kf) * f, top), "limits.kf"),
+        ki=Range(g.ki / f, min(g.ki * f, top), "limits.ki"),
     )
 
 

@@ -94,10 +94,11 @@ def test_check_help_documents_the_exit_codes():
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--kp", "-1", "--kd", "1", "--kf", "0", "--ki", "1", *BOUNDS], "gains.kp"),
-        (["--kp", "nan", "--kd", "1", "--kf", "0", "--ki", "1", *BOUNDS], "gains.kp"),
-        ([*GOOD, "--lambda-max", "6", "--phi", "-1"], "bounds.phi"),
-        ([*GOOD, *BOUNDS, "--lambda-min", "7"], "bounds.lambda_min"),
+        # a value given by a flag is named by its flag
+        (["--kp", "-1", "--kd", "1", "--kf", "0", "--ki", "1", *BOUNDS], "error: --kp:"),
+        (["--kp", "nan", "--kd", "1", "--kf", "0", "--ki", "1", *BOUNDS], "error: --kp:"),
+        ([*GOOD, "--lambda-max", "6", "--phi", "-1"], "error: --phi:"),
+        ([*GOOD, *BOUNDS, "--lambda-min", "7"], "error: --lambda-min:"),
         ([*GOOD, *BOUNDS, "--rho", "-1"], "rho"),
         ([*GOOD, *BOUNDS, "--k-min", "10", "--k-max", "1"], "k_min"),
     ],
@@ -123,7 +124,7 @@ def test_check_overflowing_window_is_a_clear_error_without_warnings():
     assert res.exit_code == 2 and "Traceback" not in res.output
     # Since issue 12 such magnitudes are refused where they enter (spec.MAGNITUDE_MAX), naming
     # the field, before any window is computed.
-    assert "gains.kp" in res.output and "out of range" in res.output
+    assert "--kp" in res.output and "out of range" in res.output
     assert "rho: must be finite" not in res.output
     with warnings.catch_warnings():
         warnings.simplefilter("error")

@@ -112,7 +112,7 @@ def test_text_output_reports_divergence(point_file):
         (["--scenario", "bounce"], "scenario"),
         (["--controller", "pid"], "controller"),
         (["--plot", "out.pdf"], ".png or .svg"),
-        (["--kp", "-5"], "gains.kp"),
+        (["--kp", "-5"], "error: --kp:"),
         (["--sample-period", "0", "--noise", "1"], "sensor"),
     ],
     ids=["scenario", "controller", "plot-suffix", "negative-kp", "noise-continuous"],

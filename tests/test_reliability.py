@@ -10,6 +10,7 @@ import contextlib
 import json
 import math
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -517,6 +518,90 @@ class TestFlags:
         r = runner.invoke(app, ["bounds", "--samples", "100000000000000000000"])
         assert r.exit_code == 2
         assert "--samples" in r.stderr and "--force" in r.stderr and "years" in r.stderr
+
+
+# ------------------------------------------------------------------ wording of messages
+BOUNDS_FLAGS = ["--lambda-max", "31.6", "--phi", "16.7"]
+
+
+class TestWording:
+    @pytest.mark.parametrize("args, flag", [
+        (["check", "--kp", "-1", "--kd", "200", "--kf", "1", "--ki", "5", *BOUNDS_FLAGS], "--kp"),
+        (["check", *GAINS, "--lambda-max", "0", "--phi", "16.7"], "--lambda-max"),
+        (["simulate", *GAINS, "--duration", "0"], "--duration"),
+        (["simulate", str(ROOT / "examples" / "point_mass.toml"), "--duration", "0"], "--duration"),
+        (["bounds", "--payload", "-1"], "--payload"),
+    ], ids=["kp", "lambda-max", "duration", "duration-over-a-file", "payload"])
+    def test_an_error_in_a_flag_names_the_flag(self, args: list[str], flag: str) -> None:
+        r = runner.invoke(app, args)
+        assert r.exit_code == 2, r.output
+        assert r.stderr.splitlines()[-1].startswith(f"error: {flag}: "), r.stderr  # after any note
+
+    def test_an_error_in_the_file_names_the_field(self, tmp_path: Path) -> None:
+        text = (ROOT / "examples" / "point_mass.toml").read_text(encoding="utf-8")
+        path = _write(tmp_path, text + "\n[simulation]\nduration = 0.0\n")
+        r = runner.invoke(app, ["simulate", str(path), "--kp", "2000"])  # a flag, but not the culprit
+        assert r.exit_code == 2, r.output
+        last = r.stderr.splitlines()[-1]
+        assert last.startswith("error: simulation.duration: ") and str(path) in last
+
+    def test_the_mapping_names_real_flags(self) -> None:
+        from lyapforce.cli._common import FLAG_FIELDS
+
+        cmd = typer.main.get_command(app)
+        params = {p.name for c in cmd.commands.values() for p in c.params}
+        assert set(FLAG_FIELDS.values()) <= params  # a renamed flag cannot leave a stale entry
+
+    @pytest.mark.parametrize("value, text", [
+        (True, "true (a boolean)"), (False, "false (a boolean)"), (5, "5 (an integer)"),
+        (1.5, "1.5 (a number)"), ("", "'' (text)"), ("1e3", "'1e3' (text)"), ([1, 2], "[1, 2] (a list)"),
+        ({"a": 1}, '{"a": 1} (a table)'), (None, "nothing"),
+    ], ids=["true", "false", "int", "float", "empty-text", "text", "list", "table", "none"])
+    def test_got_in_plain_words(self, value: object, text: str) -> None:
+        from lyapforce.spec import got
+
+        assert got(value) == text
+
+    @pytest.mark.parametrize("toml, field, text", [
+        (BOUNDS.replace("phi = 10.0", "phi = 10.0\nlambda_min = true"), "bounds.lambda_min", "got true (a boolean)"),
+        (BOUNDS + '[robot]\nframe = 5\n', "robot.frame", "got 5 (an integer)"),
+        (BOUNDS + '[gains]\nkp = 1.0\nkd = 1.0\nki = 1.0\nkf = ""\n', "gains.kf", "got '' (text)"),
+    ], ids=["bool", "int", "empty-text"])
+    def test_loader_says_what_it_got_in_plain_words(self, tmp_path: Path, toml: str, field: str,
+                                                    text: str) -> None:
+        with pytest.raises(SpecError, match=re.escape(text)) as info:
+            load_problem(_write(tmp_path, toml))
+        assert info.value.field == field
+        assert "bool True" not in str(info.value) and "int 5" not in str(info.value)
+
+    def test_long_values_are_cut_in_messages(self, tmp_path: Path) -> None:
+        from lyapforce.spec import SHOWN_MAX, shown
+
+        assert len(shown(10**399)) < SHOWN_MAX + 20 and "400 characters" in shown(10**399)
+        assert shown("x" * (SHOWN_MAX - 2)) == "'" + "x" * (SHOWN_MAX - 2) + "'"  # at the limit: whole
+        assert "characters" in shown("x" * (SHOWN_MAX - 1))  # one more: cut
+        path = _write(tmp_path, "[bounds]\nlambda_max = " + "9" * 400 + "\nphi = 1.0\n")
+        with pytest.raises(SpecError) as info:
+            load_problem(path)
+        assert "9" * 100 not in str(info.value) and "400 characters" in str(info.value)
+        path = _write(tmp_path, BOUNDS + "[robot]\nname = \"" + "r" * 5000 + "\"\n")
+        with pytest.raises(SpecError, match="robot.name") as info:
+            load_problem(path)
+        assert len(str(info.value)) < 400
+
+    def test_a_urdf_without_joints_names_the_flag_and_lists_nothing(self, tmp_path: Path) -> None:
+        urdf = tmp_path / "tiny.urdf"
+        urdf.write_text('<?xml version="1.0"?>\n<robot name="tiny"><link name="base"/></robot>\n')
+        r = runner.invoke(app, ["bounds", "--urdf", str(urdf), "--frame", "base", "--lock", "",
+                                "--workspace", "0.3:0.5,-0.1:0.1,0.1:0.2"])
+        assert r.exit_code == 2, r.output
+        assert r.stderr.startswith("error: --urdf: ") and "0 movable joint" in r.stderr
+        assert ": ;" not in r.stderr and "()" not in r.stderr
+
+    def test_repair_of_a_huge_gain_does_not_blame_a_limit_never_given(self) -> None:
+        r = runner.invoke(app, ["repair", "--kp", "1e15", "--kd", "1", "--kf", "1", "--ki", "1", *BOUNDS_FLAGS])
+        assert "limits.kp.max" not in r.output and "1e+18" not in r.output
+        assert r.exit_code in (0, 2), r.output
 
 
 # ------------------------------------------------------------------ 6: scheduler addresses

@@ -37,7 +37,7 @@ __all__ = [
     "LambdaMinOpt", "KMinOpt", "KMaxOpt", "JsonFlag", "QuietFlag", "IntegralOpt", "IntegralLimitOpt",
     "ContactThresholdOpt", "INTEGRAL_HELP", "Overrides", "override_flags", "design_json", "stage", "gains_text", "design_gains_text", "rows_text", "solver_lines",
     "bounds_text", "rho_window_text", "robustness_rho", "robustness_text", "GAIN_TEXT",
-    "CONTROLLER_FLAGS", "controller_flag_error",
+    "CONTROLLER_FLAGS", "controller_flag_error", "FLAG_FIELDS", "flag_for",
 ]
 
 #: Exit code for usage and input errors (bad flags, bad values, bad files).
@@ -128,6 +128,64 @@ def _ending_on_interrupt() -> None:
     interrupt_reported = True
 
 
+#: The problem field each command-line flag sets, by the flag's parameter name: an error in
+#: one of these fields names the flag (``--kp``, not ``gains.kp``) when the flag was given.
+FLAG_FIELDS = {
+    "gains.kp": "kp", "gains.kd": "kd", "gains.kf": "kf", "gains.ki": "ki",
+    "bounds.lambda_max": "lambda_max", "bounds.phi": "phi", "bounds.lambda_min": "lambda_min",
+    "stiffness.k_min": "k_min", "stiffness.k_max": "k_max",
+    "environment.stiffness_min": "k_min", "environment.stiffness_max": "k_max",
+    "simulation.duration": "duration", "simulation.sample_period": "sample_period",
+    "sensor.noise_std": "noise", "sensor.delay_samples": "delay_samples",
+    "robot.name": "robot", "robot.urdf": "urdf", "robot.frame": "frame", "robot.lock": "lock",
+    "robot.lock_values": "lock_values", "robot.payload": "payload",
+    "workspace.branch": "branch", "workspace.e_max": "e_max", "safety_factor": "safety_factor",
+    "design.robustness_min": "robustness",
+}
+
+
+def _click_context() -> Any:
+    """The running command's click context (typer's own click, vendored or not), or None."""
+    import importlib
+
+    package = typer.Context.__mro__[1].__module__.rsplit(".", 1)[0]  # "click" or "typer._click"
+    return importlib.import_module(f"{package}.globals").get_current_context(silent=True)
+
+
+def flag_for(field: str) -> str | None:
+    """The flag that set ``field`` on this command line (``"--kp"`` for ``gains.kp``), or None.
+
+    Parameters
+    ----------
+    field : str
+        A problem field, as a :class:`~lyapforce.errors.SpecError` names it (an index such
+        as ``robot.lock[0]`` counts as its list).
+
+    Returns
+    -------
+    str or None
+        None when no flag sets the field, or the flag was not given on the command line.
+    """
+    param = FLAG_FIELDS.get(field.split("[", 1)[0])
+    ctx = _click_context()
+    if param is None or ctx is None:
+        return None
+    option = next((p for p in ctx.command.params if p.name == param), None)
+    source = ctx.get_parameter_source(param)
+    if option is None or source is None or source.name != "COMMANDLINE":
+        return None
+    return max(option.opts, key=len)
+
+
+def _as_given(exc: LyapforceError) -> str:
+    """The error's text, naming the flag rather than the field when a flag gave the value."""
+    if isinstance(exc, SpecError) and getattr(exc, "path", None) is None:
+        flag = flag_for(exc.field)
+        if flag is not None:
+            return f"{flag}: {exc.message}"
+    return str(exc)
+
+
 def guarded(fn: F) -> F:
     """Decorator for command bodies: errors, warnings and interrupts become one line each.
 
@@ -164,7 +222,7 @@ def guarded(fn: F) -> F:
             _silence_stdout()
             raise typer.Exit(BROKEN_PIPE) from None
         except LyapforceError as exc:
-            fail(str(exc))
+            fail(_as_given(exc))
         except (np.linalg.LinAlgError, FloatingPointError) as exc:
             # A safety net: extreme but admitted inputs can still break a factorisation.
             fail(f"the computation broke down numerically ({exc}); the inputs are probably far "
