@@ -1046,6 +1046,28 @@ class TestSchema:
         assert num["maximum"] == MAGNITUDE_MAX
 
 
+# ------------------------------------------------------------------ what the docs must say
+class TestDocs:
+    def test_scheduler_trust_is_in_the_help_and_the_docs(self) -> None:
+        r = runner.invoke(app, ["campaign", "--help"])
+        flat = " ".join(r.stdout.split())
+        assert "trusted" in flat and "pickle" in flat
+        docs = " ".join((ROOT / "docs" / "cli.rst").read_text(encoding="utf-8").split())
+        assert "Dask scheduler is trusted" in docs and "pickle" in docs
+
+    def test_the_problem_file_page_says_where_the_schema_is_and_how_editors_use_it(self,
+                                                                                  tmp_path: Path) -> None:
+        page = (ROOT / "docs" / "problem-file.rst").read_text(encoding="utf-8")
+        assert "lyapforce/data/problem.schema.json" in page and "lyapforce validate --schema" in page
+        assert "#:schema ./problem.schema.json" in page
+        assert problem_schema_path().name == "problem.schema.json"
+        assert problem_schema_path().parent.name == "data" and problem_schema_path().parent.parent.name == "lyapforce"
+        # the page's example, directive included, is a valid problem file
+        block = page.split(".. code-block:: toml", 1)[1].split("\n\n", 2)[1]
+        path = _write(tmp_path, "\n".join(line[3:] for line in block.splitlines()) + "\n")
+        assert load_problem(path).bounds is not None
+
+
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 def test_a_ctrl_c_swallowed_by_a_library_still_ends_the_command():
     """A SIGINT raised inside a finaliser is printed as "Exception ignored" and dropped by

@@ -71,7 +71,9 @@ def campaign_command(
     problem: ProblemArg = None,
     runs: Annotated[int, typer.Option("--runs", min=1, help="Number of runs.")] = 100,
     scheduler: Annotated[
-        str | None, typer.Option("--scheduler", help="Address of a Dask scheduler (default: local processes).")
+        str | None, typer.Option("--scheduler", help="Address of a Dask scheduler, tcp://host:port (default: "
+                                 "local processes). The scheduler is trusted: Dask uses pickle, so it can "
+                                 "run code in this process; give only one you control.")
     ] = None,
     workers: Annotated[
         int, typer.Option("--workers", min=0, help=f"Local worker processes (0: run in this process; at "
