@@ -3,7 +3,9 @@
 Rows:
 
 * problem files through ``lyapforce validate`` (the strict loader), in-process;
-* CLI arguments of ``check``, ``bounds`` (small), ``simulate`` (short) and usage errors.
+* CLI arguments of every command (``check``, ``tune`` and ``repair`` on raw bounds, small
+  ``bounds`` and ``bounds --proof``, short ``simulate``, ``envelope`` and ``campaign``,
+  ``report`` refused before its job) and usage errors.
 
 Each row's note gives the outcome counts. A case that breaks the contract (a traceback, an
 exit code outside {0, 1, 2}, an unnamed error, NaN in JSON) fails the benchmark, as in
