@@ -500,7 +500,7 @@ def test_cli_simulate_sensor_and_integral_flags():
     assert r.exit_code == 0, r.output
     assert json.loads(r.stdout)["duration"] == pytest.approx(0.2)
     bad = CliRunner().invoke(app, ["simulate", "examples/point_mass.toml", "--delay-samples", "-1"])
-    assert bad.exit_code == 2 and "sensor.delay_samples" in bad.output
+    assert bad.exit_code == 2 and "error: --delay-samples:" in bad.output  # the flag is named
 
 
 # --------------------------------------------------------------------------- design requirement
