@@ -81,17 +81,22 @@ its Jacobian time variation (``∂J/∂q_k = J̇(q, e_k)``), both linear in the 
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import math
+import os
 import sys
+import tempfile
+import warnings
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from . import tolerances as tol
+from ._io import not_a_file
 from .errors import RobotModelError, SpecError
 from .spec import (
     ARM_BRANCHES,
@@ -728,9 +733,10 @@ class PinocchioRobot(Robot):
         pin = _pin()
         if model.nq != 3 or model.nv != 3 or model.njoints != 4:
             names = [model.names[i] for i in range(1, model.njoints)]
+            listed = f": {', '.join(names)}" if names else ""
             raise RobotModelError(
-                f"{name}: the model has {model.njoints - 1} joints (nq = {model.nq}, nv = {model.nv}): "
-                f"{', '.join(names)}; lock joints until exactly three one-DOF joints remain "
+                f"{name}: the model has {model.njoints - 1} joints (nq = {model.nq}, nv = {model.nv})"
+                f"{listed}; lock joints until exactly three one-DOF joints remain "
                 "(continuous joints count twice in nq: lock them or replace them by revolute ones)."
             )
         if not model.existFrame(frame):
@@ -887,14 +893,54 @@ def example_robot_data_dir() -> Path:
     )
 
 
+#: Longest excerpt of what the URDF parser printed that an error message quotes, characters.
+PARSER_SAYS_MAX = 200
+
+
+@contextlib.contextmanager
+def _parser_output() -> Iterator[list[str]]:
+    """Hold what C++ libraries write to file descriptor 2 (urdfdom prints its own error
+    lines there) while the block runs; the list receives it, as one line, at the end."""
+    said: list[str] = []
+    try:
+        sys.stderr.flush()
+        tmp = tempfile.TemporaryFile()
+    except (OSError, ValueError):  # no stderr, or no room for a temporary file: let it print
+        yield said
+        return
+    with tmp:
+        saved = os.dup(2)
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield said
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            text = " ".join(tmp.read(64 * 1024).decode("utf-8", "replace").split())
+            text = text.removeprefix("Error:").strip()
+            if len(text) > PARSER_SAYS_MAX:
+                text = text[: PARSER_SAYS_MAX - 1].rstrip() + "…"
+            said.append(text)
+
+
 def _build_urdf_model(path: Path):  # noqa: ANN202 - pinocchio.Model
     pin = _pin()
-    if not path.is_file():
-        raise RobotModelError(f"URDF file {str(path)!r} not found.")
-    try:
-        return pin.buildModelFromUrdf(str(path))
-    except Exception as exc:  # pinocchio raises ValueError/RuntimeError on a bad URDF
-        raise RobotModelError(f"cannot read URDF {str(path)!r}: {exc}") from None
+    why = not_a_file(path)
+    if why is not None:
+        raise RobotModelError(f"URDF file {str(path)!r} {why}; give the path of a URDF file.")
+    model, error = None, ""
+    with _parser_output() as said:
+        try:
+            model = pin.buildModelFromUrdf(str(path))
+        except Exception as exc:  # pinocchio raises ValueError/RuntimeError on a bad URDF
+            error = f"cannot read URDF {str(path)!r}: {str(exc).rstrip('.')}"
+    told = said[0] if said else ""
+    if model is None:
+        raise RobotModelError(error + (f" (the URDF parser said: {told})." if told else "."))
+    if told:  # a model was built, but the parser had something to say: one warning line
+        warnings.warn(f"the URDF parser said about {str(path)!r}: {told}", RuntimeWarning, stacklevel=2)
+    return model
 
 
 def _reduce(model, lock: Sequence[str], values: Sequence[float], *, name: str):  # noqa: ANN001, ANN202
@@ -956,6 +1002,8 @@ def load_urdf(
     RobotModelError
         For a missing or invalid file, an unknown joint or frame (naming the valid ones),
         or a model that does not reduce to three one-DOF joints.
+    SpecError
+        ``robot.urdf``, for a model with fewer than three movable joints.
 
     Notes
     -----
@@ -968,6 +1016,11 @@ def load_urdf(
     p = Path(path)
     nm = name or p.stem
     model = _build_urdf_model(p)
+    if model.nv < 3:  # nothing to lock could leave three joints: the file is not an arm's
+        joints = [model.names[i] for i in range(1, model.njoints)]
+        listed = f" ({', '.join(joints)})" if joints else ""
+        raise SpecError("robot.urdf", f"the URDF {str(p)!r} has {model.nv} movable joint(s){listed}; a "
+                                      "positioning arm needs at least three one-DOF joints.")
     if lock_values and len(lock_values) != len(lock):
         raise RobotModelError(f"{nm}: {len(lock_values)} lock values for {len(lock)} locked joints.")
     reduced = _reduce(model, lock, lock_values, name=nm)
@@ -1342,31 +1395,19 @@ def load_robot(spec: RobotSpec) -> Robot:
     """
     if not isinstance(spec, RobotSpec):
         raise RobotModelError(f"load_robot expects a RobotSpec, got {type(spec).__name__}.")
-    name = spec.name
-    if name != "urdf" and spec.lock and name != "ur5":
-        raise RobotModelError(
-            f"robot.lock: the built-in {name!r} fixes its own locked joints; use name = 'urdf' "
-            "with a URDF file to choose them."
-        )
+    name = spec.name  # RobotSpec has checked the frame, lock and lock_values rules
     if name == "ur5":
         if spec.lock and tuple(spec.lock) != UR5_LOCK:
             raise RobotModelError(f"robot.lock: the UR5 built-in locks {', '.join(UR5_LOCK)}; got {list(spec.lock)}.")
-        vals = spec.lock_values or (0.0, 0.0, 0.0)
-        if len(vals) != 3:
-            raise RobotModelError("robot.lock_values: the UR5 built-in needs three wrist angles (rad).")
-        robot: Robot = ur5(spec.frame or "tool0", vals)
+        robot: Robot = ur5(spec.frame or "tool0", spec.lock_values or (0.0, 0.0, 0.0))
     elif name == "panda":
         robot = panda(spec.frame or "panda_hand_tcp")
     elif name == "puma560":
         robot = puma560(spec.frame or "wrist_center")
     elif name == "point":
-        if spec.frame not in (None, "tool"):
-            raise RobotModelError(f"unknown frame {spec.frame!r} for the point model; its only frame is 'tool'.")
         robot = PointRobot()
     else:
-        if not spec.frame:
-            raise RobotModelError("robot.frame: a URDF robot needs the name of its operational frame.")
-        robot = load_urdf(spec.urdf or "", spec.frame, spec.lock, spec.lock_values)
+        robot = load_urdf(spec.urdf or "", spec.frame or "", spec.lock, spec.lock_values)
     if spec.payload:
         robot = robot.with_payload(spec.payload)
     return robot

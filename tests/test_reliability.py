@@ -10,6 +10,7 @@ import contextlib
 import json
 import math
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -158,14 +159,19 @@ class TestInterrupts:
             time.sleep(0.05)
 
     @staticmethod
-    def _interrupt_campaign(extra: list[str], wait_children: int) -> tuple[int, float, str, list[int]]:
+    def _interrupt_campaign(extra: list[str], wait_children: int,
+                            gap: float | None = None) -> tuple[int, float, str, list[int]]:
         return TestInterrupts._interrupt(
-            ["campaign", "--runs", "100000", "--duration", "0.01", "--quiet", *GAINS, *extra], wait_children
+            ["campaign", "--runs", "100000", "--duration", "0.01", "--quiet", *GAINS, *extra], wait_children,
+            gap,
         )
 
     @staticmethod
-    def _interrupt(args: list[str], wait_children: int) -> tuple[int, float, str, list[int]]:
-        """Start ``lyapforce ARGS``, Ctrl-C its process group once it works; (rc, s to exit, stderr, left)."""
+    def _interrupt(args: list[str], wait_children: int,
+                   gap: float | None = None) -> tuple[int, float, str, list[int]]:
+        """Start ``lyapforce ARGS``, Ctrl-C its process group once it works; (rc, s to exit, stderr, left).
+
+        With ``gap``, a second Ctrl-C follows the first after ``gap`` s (a double press)."""
         import psutil
 
         env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
@@ -189,6 +195,10 @@ class TestInterrupts:
             assert p.poll() is None, p.stderr.read().decode()
             os.killpg(pg, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole group
             t1 = time.time()
+            if gap is not None:
+                time.sleep(gap)
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(pg, signal.SIGINT)
             _, err = p.communicate(timeout=30)
             took = time.time() - t1
             time.sleep(0.3)
@@ -254,6 +264,46 @@ class TestInterrupts:
         assert rc == 130, err
         assert err.strip().endswith("error: interrupted."), err
         assert took < 5.0, took
+        assert left == []
+
+    # A command that takes a Ctrl-C, with a second one sent at a chosen point of the ending.
+    _DOUBLE = (
+        "import os, signal, sys, time, typer\n"
+        "import lyapforce.cli as cli\n"
+        "from lyapforce.cli import app, main\n"
+        "from lyapforce.cli._common import guarded\n"
+        "def again():\n"
+        "    os.kill(os.getpid(), signal.SIGINT); time.sleep(0.05)\n"
+        "@app.command('boom')\n"
+        "@guarded\n"
+        "def boom():\n"
+        "    os.kill(os.getpid(), signal.SIGINT); time.sleep(5)\n"
+        "real_end, real_echo = cli._end_helpers, typer.echo\n"
+        "def end(timeout=0.5):\n"
+        "    if WHERE == 'helpers': again()\n"
+        "    real_end(timeout)\n"
+        "def echo(*a, **k):\n"
+        "    if WHERE == 'line': again()\n"
+        "    real_echo(*a, **k)\n"
+        "cli._end_helpers, typer.echo = end, echo\n"
+        "sys.argv = ['lyapforce', 'boom']\n"
+        "main()\n"
+    )
+
+    @pytest.mark.parametrize("where", ["line", "helpers"])
+    def test_a_second_ctrl_c_while_ending_is_ignored(self, where: str) -> None:
+        env = dict(os.environ, PYTHONPATH=str(ROOT), OPENBLAS_NUM_THREADS="1")
+        r = subprocess.run([sys.executable, "-c", f"WHERE = {where!r}\n" + self._DOUBLE], capture_output=True,
+                           text=True, env=env, cwd=ROOT, timeout=60)
+        assert r.returncode == 130, r.stderr
+        assert r.stderr == "error: interrupted.\n"
+
+    @pytest.mark.slow
+    @pytest.mark.parametrize("gap", [0.005, 0.01, 0.02], ids=["5ms", "10ms", "20ms"])
+    def test_double_ctrl_c_stops_a_campaign_with_one_line(self, gap: float) -> None:
+        rc, took, err, left = self._interrupt_campaign(["--workers", "2"], wait_children=2, gap=gap)
+        assert rc == 130, err
+        assert err == "error: interrupted.\n"  # no traceback
         assert left == []
 
     @pytest.mark.slow
@@ -331,6 +381,37 @@ class TestStrictLoader:
         lines = r.stderr.splitlines()
         assert len(lines) == 1 and lines[0].startswith("error: ") and str(path) in lines[0]
 
+    @pytest.mark.parametrize("robot, field, what", [
+        ('name = "urdf"\nurdf = "/dev/zero"\n', "robot.frame", "needs the name of its operational frame"),
+        ('name = "urdf"\nurdf = "/dev/zero"\nframe = "tool0"\n', "robot.urdf", "not a regular file"),
+        ('name = "urdf"\nurdf = "/nonexistent/arm.urdf"\nframe = "tool0"\n', "robot.urdf", "not found"),
+        ('name = "panda"\nlock = ["panda_joint1"]\n', "robot.lock", "fixes its own locked joints"),
+        ('name = "ur5"\nlock = ["a", "b"]\nlock_values = [0.0, 0.0]\n', "robot.lock_values", "three"),
+        ('name = "point"\nframe = "tool0"\n', "robot.frame", "only frame is 'tool'"),
+    ], ids=["urdf-no-frame", "urdf-device", "urdf-missing", "builtin-lock", "ur5-two-values", "point-frame"])
+    def test_validate_refuses_what_the_commands_refuse(self, tmp_path: Path, robot: str, field: str,
+                                                       what: str) -> None:
+        path = _write(tmp_path, BOUNDS + "[robot]\n" + robot)
+        with pytest.raises(SpecError, match=what) as info:
+            load_problem(path)
+        assert info.value.field == field
+        r = runner.invoke(app, ["validate", str(path)])
+        assert r.exit_code == 2 and r.stderr.startswith(f"error: {field}:"), r.output
+
+    @pytest.mark.parametrize("kind", ["folder", "device", "fifo"])
+    def test_a_problem_file_that_is_not_a_file_is_named_as_such(self, tmp_path: Path, kind: str) -> None:
+        path, what = _special_paths(tmp_path)[kind]
+        with watchdog(20), pytest.raises(SpecError, match=what) as info:  # a FIFO is never opened
+            load_problem(path)
+        assert "not found" not in str(info.value) and str(path) in str(info.value)
+
+    @pytest.mark.parametrize("args", [["report", "--out", "/dev/null/x"], ["tune", "--report", "/dev/null/x/y"],
+                                      ["simulate", "--plot", "/dev/null/x.png"]], ids=["out", "report", "plot"])
+    def test_an_output_under_a_file_says_it_is_not_a_folder(self, args: list[str]) -> None:
+        r = runner.invoke(app, args)
+        assert r.exit_code == 2, r.output
+        assert "'/dev/null' is not a folder" in r.stderr and "writable" not in r.stderr
+
     def test_file_size_limit(self, tmp_path: Path) -> None:
         path = _write(tmp_path, BOUNDS + "#" * (MAX_FILE_BYTES + 1) + "\n")
         with pytest.raises(SpecError, match="larger than"):
@@ -350,6 +431,50 @@ class TestStrictLoader:
     def test_valid_examples_still_load(self) -> None:
         for path in sorted((ROOT / "examples").glob("*.toml")):
             assert load_problem(path).name
+
+
+# ------------------------------------------------------------------ URDF inputs
+URDF_ARGS = ["--frame", "tool0", "--lock", "", "--workspace", "0.3:0.5,-0.1:0.1,0.1:0.2"]
+
+
+def _special_paths(tmp_path: Path) -> dict[str, tuple[Path, str]]:
+    """A folder, a device and a named pipe, with what the message should call them."""
+    fifo = tmp_path / "pipe.toml"
+    os.mkfifo(fifo)
+    folder = tmp_path / "folder.toml"
+    folder.mkdir()
+    return {"folder": (folder, "is a folder"), "device": (Path("/dev/zero"), "not a regular file"),
+            "fifo": (fifo, "not a regular file")}
+
+
+class TestUrdfInput:
+    def test_parser_lines_go_into_the_one_error_line(self) -> None:
+        r = _cli("bounds", "--urdf", "/etc/passwd", *URDF_ARGS, timeout=60)
+        assert r.returncode == 2, r.stderr
+        lines = r.stderr.splitlines()
+        assert len(lines) == 1, r.stderr  # urdfdom's own lines are not printed before ours
+        assert lines[0].startswith("error: ") and "/etc/passwd" in lines[0]
+        assert "the URDF parser said: " in lines[0] and "XML_ERROR" in lines[0]
+
+    def test_parser_output_is_held_and_truncated(self, capfd: pytest.CaptureFixture[str]) -> None:
+        from lyapforce.errors import RobotModelError
+        from lyapforce.robots import PARSER_SAYS_MAX, load_urdf
+
+        with pytest.raises(RobotModelError, match="the URDF parser said") as info:
+            load_urdf("/etc/passwd", "tool0")
+        assert capfd.readouterr().err == ""  # nothing reached file descriptor 2
+        said = str(info.value).split("the URDF parser said: ", 1)[1]
+        assert "\n" not in said and len(said) <= PARSER_SAYS_MAX + 2
+        os.write(2, b"after\n")  # and file descriptor 2 is ours again
+        assert capfd.readouterr().err == "after\n"
+
+    @pytest.mark.parametrize("kind", ["folder", "device", "fifo"])
+    def test_a_urdf_that_is_not_a_file_is_named_as_such(self, tmp_path: Path, kind: str) -> None:
+        path, what = _special_paths(tmp_path)[kind]
+        with watchdog(20):  # a FIFO must not be opened (it would block)
+            r = runner.invoke(app, ["bounds", "--urdf", str(path), *URDF_ARGS])
+        assert r.exit_code == 2, r.output
+        assert what in r.stderr and "not found" not in r.stderr and str(path) in r.stderr
 
 
 # ------------------------------------------------------------------ 5: normals, scaled first
@@ -393,6 +518,90 @@ class TestFlags:
         r = runner.invoke(app, ["bounds", "--samples", "100000000000000000000"])
         assert r.exit_code == 2
         assert "--samples" in r.stderr and "--force" in r.stderr and "years" in r.stderr
+
+
+# ------------------------------------------------------------------ wording of messages
+BOUNDS_FLAGS = ["--lambda-max", "31.6", "--phi", "16.7"]
+
+
+class TestWording:
+    @pytest.mark.parametrize("args, flag", [
+        (["check", "--kp", "-1", "--kd", "200", "--kf", "1", "--ki", "5", *BOUNDS_FLAGS], "--kp"),
+        (["check", *GAINS, "--lambda-max", "0", "--phi", "16.7"], "--lambda-max"),
+        (["simulate", *GAINS, "--duration", "0"], "--duration"),
+        (["simulate", str(ROOT / "examples" / "point_mass.toml"), "--duration", "0"], "--duration"),
+        (["bounds", "--payload", "-1"], "--payload"),
+    ], ids=["kp", "lambda-max", "duration", "duration-over-a-file", "payload"])
+    def test_an_error_in_a_flag_names_the_flag(self, args: list[str], flag: str) -> None:
+        r = runner.invoke(app, args)
+        assert r.exit_code == 2, r.output
+        assert r.stderr.splitlines()[-1].startswith(f"error: {flag}: "), r.stderr  # after any note
+
+    def test_an_error_in_the_file_names_the_field(self, tmp_path: Path) -> None:
+        text = (ROOT / "examples" / "point_mass.toml").read_text(encoding="utf-8")
+        path = _write(tmp_path, text + "\n[simulation]\nduration = 0.0\n")
+        r = runner.invoke(app, ["simulate", str(path), "--kp", "2000"])  # a flag, but not the culprit
+        assert r.exit_code == 2, r.output
+        last = r.stderr.splitlines()[-1]
+        assert last.startswith("error: simulation.duration: ") and str(path) in last
+
+    def test_the_mapping_names_real_flags(self) -> None:
+        from lyapforce.cli._common import FLAG_FIELDS
+
+        cmd = typer.main.get_command(app)
+        params = {p.name for c in cmd.commands.values() for p in c.params}
+        assert set(FLAG_FIELDS.values()) <= params  # a renamed flag cannot leave a stale entry
+
+    @pytest.mark.parametrize("value, text", [
+        (True, "true (a boolean)"), (False, "false (a boolean)"), (5, "5 (an integer)"),
+        (1.5, "1.5 (a number)"), ("", "'' (text)"), ("1e3", "'1e3' (text)"), ([1, 2], "[1, 2] (a list)"),
+        ({"a": 1}, '{"a": 1} (a table)'), (None, "nothing"),
+    ], ids=["true", "false", "int", "float", "empty-text", "text", "list", "table", "none"])
+    def test_got_in_plain_words(self, value: object, text: str) -> None:
+        from lyapforce.spec import got
+
+        assert got(value) == text
+
+    @pytest.mark.parametrize("toml, field, text", [
+        (BOUNDS.replace("phi = 10.0", "phi = 10.0\nlambda_min = true"), "bounds.lambda_min", "got true (a boolean)"),
+        (BOUNDS + '[robot]\nframe = 5\n', "robot.frame", "got 5 (an integer)"),
+        (BOUNDS + '[gains]\nkp = 1.0\nkd = 1.0\nki = 1.0\nkf = ""\n', "gains.kf", "got '' (text)"),
+    ], ids=["bool", "int", "empty-text"])
+    def test_loader_says_what_it_got_in_plain_words(self, tmp_path: Path, toml: str, field: str,
+                                                    text: str) -> None:
+        with pytest.raises(SpecError, match=re.escape(text)) as info:
+            load_problem(_write(tmp_path, toml))
+        assert info.value.field == field
+        assert "bool True" not in str(info.value) and "int 5" not in str(info.value)
+
+    def test_long_values_are_cut_in_messages(self, tmp_path: Path) -> None:
+        from lyapforce.spec import SHOWN_MAX, shown
+
+        assert len(shown(10**399)) < SHOWN_MAX + 20 and "400 characters" in shown(10**399)
+        assert shown("x" * (SHOWN_MAX - 2)) == "'" + "x" * (SHOWN_MAX - 2) + "'"  # at the limit: whole
+        assert "characters" in shown("x" * (SHOWN_MAX - 1))  # one more: cut
+        path = _write(tmp_path, "[bounds]\nlambda_max = " + "9" * 400 + "\nphi = 1.0\n")
+        with pytest.raises(SpecError) as info:
+            load_problem(path)
+        assert "9" * 100 not in str(info.value) and "400 characters" in str(info.value)
+        path = _write(tmp_path, BOUNDS + "[robot]\nname = \"" + "r" * 5000 + "\"\n")
+        with pytest.raises(SpecError, match="robot.name") as info:
+            load_problem(path)
+        assert len(str(info.value)) < 400
+
+    def test_a_urdf_without_joints_names_the_flag_and_lists_nothing(self, tmp_path: Path) -> None:
+        urdf = tmp_path / "tiny.urdf"
+        urdf.write_text('<?xml version="1.0"?>\n<robot name="tiny"><link name="base"/></robot>\n')
+        r = runner.invoke(app, ["bounds", "--urdf", str(urdf), "--frame", "base", "--lock", "",
+                                "--workspace", "0.3:0.5,-0.1:0.1,0.1:0.2"])
+        assert r.exit_code == 2, r.output
+        assert r.stderr.startswith("error: --urdf: ") and "0 movable joint" in r.stderr
+        assert ": ;" not in r.stderr and "()" not in r.stderr
+
+    def test_repair_of_a_huge_gain_does_not_blame_a_limit_never_given(self) -> None:
+        r = runner.invoke(app, ["repair", "--kp", "1e15", "--kd", "1", "--kf", "1", "--ki", "1", *BOUNDS_FLAGS])
+        assert "limits.kp.max" not in r.output and "1e+18" not in r.output
+        assert r.exit_code in (0, 2), r.output
 
 
 # ------------------------------------------------------------------ 6: scheduler addresses
@@ -506,10 +715,73 @@ class TestCaps:
             check_samples(10**7)
 
     def test_override_is_scoped(self) -> None:
+        # just above the step cap (and far below any machine's memory)
         with allow_large_work():
-            assert check_simulation(1e9, 1e-3).steps == 10**12
+            assert check_simulation(1001.0, 1e-3).steps == 1_001_000
         with pytest.raises(WorkLimitError):
-            check_simulation(1e9, 1e-3)
+            check_simulation(1001.0, 1e-3)
+
+    def test_force_does_not_lift_the_memory_limit(self, monkeypatch: pytest.MonkeyPatch) -> None:
+        import lyapforce.limits as limits
+
+        monkeypatch.setattr(limits, "physical_memory", lambda: 1e9)  # a 1 GB machine
+        with allow_large_work():
+            n = int(1e9 / limits.BYTES_PER_CAMPAIGN_RUN)
+            assert check_campaign(n, 10).memory_bytes <= 1e9  # at the limit: allowed
+            with pytest.raises(WorkLimitError, match="memory.*--force does not lift") as info:
+                check_campaign(n + 1, 10)
+            assert info.value.field == "--runs" and "1 GB" in str(info.value)
+            with pytest.raises(WorkLimitError, match="memory"):
+                check_simulation(1e9, 1e-3)
+
+    def test_forced_runaway_campaign_refused_at_once(self) -> None:
+        t0 = time.perf_counter()
+        r = runner.invoke(app, ["--force", "campaign", "--runs", "1" + "0" * 23])
+        assert r.exit_code == 2, r.output
+        assert r.stderr.startswith("error: --runs:") and "memory" in r.stderr
+        assert len(r.stderr.splitlines()) == 1 and time.perf_counter() - t0 < 10.0
+
+    def test_workers_cap_on_both_sides(self) -> None:
+        from lyapforce.limits import HARD_WORKERS_PER_CPU, WORKERS_PER_CPU, check_workers, cpu_count
+
+        cap, hard = WORKERS_PER_CPU * cpu_count(), HARD_WORKERS_PER_CPU * cpu_count()
+        assert check_workers(cap) == cap
+        assert check_workers(cap, runs=3) == min(cap, 3)  # no more processes than runs
+        assert check_workers(0, runs=3) == 0
+        with pytest.raises(WorkLimitError, match=f"on {cpu_count()} CPU.*--force") as info:
+            check_workers(cap + 1)
+        assert info.value.field == "--workers"
+        with allow_large_work():
+            assert check_workers(hard) == hard
+            with pytest.raises(WorkLimitError, match="--force does not lift"):
+                check_workers(hard + 1)
+
+    @pytest.mark.parametrize("force", [[], ["--force"]], ids=["plain", "forced"])
+    def test_fork_bomb_refused_before_choosing_gains(self, force: list[str]) -> None:
+        t0 = time.perf_counter()
+        r = runner.invoke(app, [*force, "campaign", "--runs", "3", "--workers", "100000"])
+        assert r.exit_code == 2, r.output
+        assert r.stderr.startswith("error: --workers:") and "CPU" in r.stderr
+        assert time.perf_counter() - t0 < 10.0
+
+    def test_pool_is_no_larger_than_the_runs(self, monkeypatch: pytest.MonkeyPatch) -> None:
+        import lyapforce.campaign as campaign
+        from lyapforce.campaign import run_campaign
+        from lyapforce.limits import WORKERS_PER_CPU, cpu_count
+
+        started: list[int] = []
+
+        def pool(problem, gains, samples, kwargs, workers, bar, results):  # noqa: ANN001
+            started.append(workers)  # the pool's size, instead of forking it
+            return "processes", workers
+
+        monkeypatch.setattr(campaign, "_run_pool", pool)
+        asked = min(4, WORKERS_PER_CPU * cpu_count())
+        res = run_campaign(default_problem(), Gains(2000.0, 200.0, 1.0, 5.0), runs=2, workers=asked,
+                           duration=0.01)
+        assert started == [2] and res.workers == 2
+        with pytest.raises(WorkLimitError, match="--workers"):
+            run_campaign(default_problem(), Gains(2000.0, 200.0, 1.0, 5.0), runs=2, workers=100_000)
 
     def test_force_flag_lifts_the_cap(self) -> None:
         refused = runner.invoke(app, ["bounds", "--samples", "2000000", "--robot", "nosuch"])
@@ -554,6 +826,102 @@ class TestAtomicOutput:
         assert sorted(p.name for p in tmp_path.iterdir()) == ["report.html", "report.pdf"]  # no temp left
         atomic_write_many({html: "new html", pdf: b"new pdf"})
         assert html.read_text() == "new html" and pdf.read_bytes() == b"new pdf"
+
+    def test_a_failed_rename_puts_back_the_targets_already_replaced(self, tmp_path: Path,
+                                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+        import lyapforce._io as io
+
+        old = {"report.html": b"old html", "report.pdf": b"old pdf", "report.json": b"old json"}
+        for name, data in old.items():
+            (tmp_path / name).write_bytes(data)
+        real_replace = os.replace
+
+        def replace(src, dst):  # noqa: ANN001 - the last of the three renames fails
+            if Path(dst).name == "report.json":
+                raise OSError(1, "Operation not permitted")
+            real_replace(src, dst)
+
+        monkeypatch.setattr(io.os, "replace", replace)
+        new = {tmp_path / name: b"new " + name.encode() for name in old}
+        with pytest.raises(OutputError, match=r"report\.json.*not permitted"):
+            atomic_write_many(new)
+        monkeypatch.setattr(io.os, "replace", real_replace)
+        assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == old  # and no temp or backup left
+        # a target that did not exist before is removed again
+        (tmp_path / "report.html").unlink()
+        monkeypatch.setattr(io.os, "replace", replace)
+        with pytest.raises(OutputError):
+            atomic_write_many(new)
+        monkeypatch.setattr(io.os, "replace", real_replace)
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["report.json", "report.pdf"]
+        assert (tmp_path / "report.pdf").read_bytes() == b"old pdf"
+        atomic_write_many(new)  # and the ordinary case still replaces all three
+        assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == {p.name: d for p, d in new.items()}
+
+    @staticmethod
+    def _old_folder(folder: Path) -> dict[str, bytes]:
+        folder.mkdir()
+        (folder / "report.html").write_bytes(b"<p>old</p>")
+        (folder / "report.pdf").write_bytes(b"%PDF old")
+        return {"report.html": b"<p>old</p>", "report.pdf": b"%PDF old"}
+
+    def test_report_json_is_part_of_the_unit(self, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        import lyapforce.job
+        import lyapforce.report
+        from lyapforce.cli.tune import write_job_folder
+
+        # cheap stand-ins for the renderers: the unit, not the rendering, is under test
+        monkeypatch.setattr(lyapforce.report, "report_figures", lambda job: [])
+        monkeypatch.setattr(lyapforce.report, "render_html", lambda job, figures: "<p>new</p>")
+        monkeypatch.setattr(lyapforce.report, "render_pdf", lambda job, figures: b"%PDF new")
+        monkeypatch.setattr(lyapforce.job, "job_document", lambda job: {"new": True})
+        folder = tmp_path / "out"
+        old = self._old_folder(folder)
+        (folder / "report.json").mkdir()  # the third file cannot be written
+        with pytest.raises(OutputError, match=r"report\.json.*is a folder"):
+            write_job_folder(object(), folder)
+        assert {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()} == old
+        (folder / "report.json").rmdir()
+        paths = write_job_folder(object(), folder)
+        assert [p.name for p in paths] == ["report.html", "report.pdf", "report.json"]
+        assert json.loads((folder / "report.json").read_text()) == {"new": True}
+        assert (folder / "report.pdf").read_bytes() == b"%PDF new"
+
+    def test_report_refuses_a_folder_named_report_json_before_work(self, tmp_path: Path) -> None:
+        folder = tmp_path / "out"
+        old = self._old_folder(folder)
+        (folder / "report.json").mkdir()
+        t0 = time.perf_counter()
+        r = runner.invoke(app, ["report", "--out", str(folder)])
+        assert r.exit_code == 2, r.output
+        assert time.perf_counter() - t0 < 10
+        assert r.stderr.startswith("error: --out:") and str(folder / "report.json") in r.stderr
+        assert len(r.stderr.splitlines()) == 1
+        assert {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()} == old
+
+    def test_tune_refuses_an_immutable_report_json_before_work(self, tmp_path: Path) -> None:
+        folder = tmp_path / "out"
+        old = self._old_folder(folder)
+        js = folder / "report.json"
+        js.write_bytes(b"{}")
+        if subprocess.run(["chattr", "+i", str(js)], capture_output=True).returncode != 0:
+            js.chmod(0o444)  # no immutable flag here (not root, or not ext4): a read-only file
+            if os.geteuid() == 0:
+                pytest.skip("cannot protect a file from root here")
+        try:
+            r = runner.invoke(app, ["tune", "--report", str(folder)])
+        finally:
+            subprocess.run(["chattr", "-i", str(js)], capture_output=True)
+            js.chmod(0o644)
+        assert r.exit_code == 2, r.output
+        assert r.stderr.startswith("error: --report:") and str(js) in r.stderr
+        assert {p.name: p.read_bytes() for p in folder.iterdir()} == {**old, "report.json": b"{}"}
+
+    def test_report_folder_message_names_the_three_files(self, tmp_path: Path) -> None:
+        f = tmp_path / "file"
+        f.write_text("x")
+        r = runner.invoke(app, ["report", "--out", str(f)])
+        assert r.exit_code == 2 and "report.html, report.pdf and report.json" in r.stderr
 
     def test_file_size_limit_keeps_the_old_file(self, tmp_path: Path) -> None:
         target = tmp_path / "report.html"
@@ -676,6 +1044,28 @@ class TestSchema:
     def test_number_range_matches_the_loader(self) -> None:
         num = problem_json_schema()["properties"]["gains"]["properties"]["kp"]
         assert num["maximum"] == MAGNITUDE_MAX
+
+
+# ------------------------------------------------------------------ what the docs must say
+class TestDocs:
+    def test_scheduler_trust_is_in_the_help_and_the_docs(self) -> None:
+        r = runner.invoke(app, ["campaign", "--help"])
+        flat = " ".join(r.stdout.split())
+        assert "trusted" in flat and "pickle" in flat
+        docs = " ".join((ROOT / "docs" / "cli.rst").read_text(encoding="utf-8").split())
+        assert "Dask scheduler is trusted" in docs and "pickle" in docs
+
+    def test_the_problem_file_page_says_where_the_schema_is_and_how_editors_use_it(self,
+                                                                                  tmp_path: Path) -> None:
+        page = (ROOT / "docs" / "problem-file.rst").read_text(encoding="utf-8")
+        assert "lyapforce/data/problem.schema.json" in page and "lyapforce validate --schema" in page
+        assert "#:schema ./problem.schema.json" in page
+        assert problem_schema_path().name == "problem.schema.json"
+        assert problem_schema_path().parent.name == "data" and problem_schema_path().parent.parent.name == "lyapforce"
+        # the page's example, directive included, is a valid problem file
+        block = page.split(".. code-block:: toml", 1)[1].split("\n\n", 2)[1]
+        path = _write(tmp_path, "\n".join(line[3:] for line in block.splitlines()) + "\n")
+        assert load_problem(path).bounds is not None
 
 
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
