@@ -291,7 +291,7 @@ def test_envelope_takes_the_bound_and_stiffness_flags_of_check_and_tune():
     doc = json.loads(res.stdout)
     assert doc["lambda_max"] == 5.0 and doc["stiffness_range"] == [2e4, 3e4]  # the problem says 6, [1e4, 4e4]
     bad = runner.invoke(app, ["envelope", POINT, "--lambda-max", "-1", "-q"])
-    assert bad.exit_code == 2 and "lambda_max" in bad.output and "Traceback" not in bad.output
+    assert bad.exit_code == 2 and "error: --lambda-max:" in bad.output and "Traceback" not in bad.output
 
 
 def test_bounds_reads_robot_and_workspace_from_a_problem_file_and_flags_override(tmp_path):
