@@ -15,10 +15,15 @@ with itself (another of its own code paths), not with another tool.
 from __future__ import annotations
 
 import importlib.util
+import os
 import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+# Every row measures the work itself: the disk cache of sampled bounds (lyapforce._cache) would
+# answer a repeated search from the user's cache folder. The rows that measure the cache set it
+# themselves (bench_report's `tune --report` row).
+os.environ["LYAPFORCE_CACHE"] = "off"
 sys.path.insert(0, str(HERE))
 
 from _row import Row  # noqa: E402
