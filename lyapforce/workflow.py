@@ -34,16 +34,16 @@ from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
-from .bounds import BoundsResult, plant_bounds_for
 from .conditions import CheckResult, check
 from .errors import BoundsCoverageWarning, InfeasibleError, SpecError
 from .spec import Gains, PlantBounds, Problem, Workspace
 from .status import BoundsKind, GainSource, SamplePeriodStatus, Verdict
-from .synthesis import TuneResult, tune
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
+    from .bounds import BoundsResult
     from .proof import ProvenBounds
     from .sampled import SampledTuneResult, SampledVerdict
+    from .synthesis import TuneResult
 
 __all__ = ["ProblemBounds", "Design", "problem_bounds", "design", "error_ball_inside", "GAIN_NAMES"]
 
@@ -178,6 +178,8 @@ def problem_bounds(problem: Problem, *, show_progress: bool | None = None) -> Pr
     """
     if problem.bounds is None and problem.workspace is not None and problem.workspace.method == "proven":
         return _proven_problem_bounds(problem, show_progress)
+    from .bounds import plant_bounds_for  # imported here: `lyapforce --help` does not need it
+
     result = plant_bounds_for(problem, show_progress=show_progress)
     plant = problem.bounds if problem.bounds is not None else result.to_plant_bounds()
     if problem.bounds is None and problem.workspace is not None:
@@ -252,6 +254,8 @@ def _proven_problem_bounds(problem: Problem, show_progress: bool | None) -> Prob
                 "cover the motion; enlarge the box or lower workspace.e_max.",
             )
     # The sampled estimate (shared with simulation_branch) guides the proof and is shown beside it.
+    from .bounds import plant_bounds_for
+
     sampled = plant_bounds_for(problem, show_progress=show_progress)
     proof = proven_bounds(load_robot(spec), ws, x_inf=ends[0], sampled=sampled)
     # The sampled result (its sample counts and the locations of its extremes) with the proven
@@ -397,6 +401,8 @@ def design(
         res = st.tune
         return Design(problem, bounds, res.gains, source, res.check, _tuned_rho(res), res, status,
                       st.verdict, st)
+    from .synthesis import tune  # imported here: `lyapforce --help` does not need it
+
     res = tune(pb, problem.limits, stiffness=stiffness, design=problem.design, solver=solver)
     status, _ = _status_without_design(T, sample_period)
     return Design(problem, bounds, res.gains, source, res.check, _tuned_rho(res), res, status)

@@ -20,13 +20,15 @@ runner = CliRunner()
 def test_report_uses_the_design_tune_printed(tmp_path, monkeypatch):
     run = design(load_problem(POINT), show_progress=False)
     calls = []
+    import lyapforce.bounds as bounds
     import lyapforce.sampled as sampled
-    import lyapforce.workflow as workflow
+    import lyapforce.synthesis as synthesis
 
-    # The job must not bound or design again: fail loudly if the workflow's steps run.
-    monkeypatch.setattr(workflow, "tune", lambda *a, **k: calls.append("tune"))
+    # The job must not bound or design again: fail loudly if the workflow's steps run (the
+    # workflow imports them from their modules when it calls them).
+    monkeypatch.setattr(synthesis, "tune", lambda *a, **k: calls.append("tune"))
     monkeypatch.setattr(sampled, "tune_sampled", lambda *a, **k: calls.append("tune_sampled"))
-    monkeypatch.setattr(workflow, "plant_bounds_for", lambda *a, **k: calls.append("bounds"))
+    monkeypatch.setattr(bounds, "plant_bounds_for", lambda *a, **k: calls.append("bounds"))
     files, job = write_tune_report(run, tmp_path / "rep", problem_file=POINT, quiet=True, quick=True)
     assert calls == [] and job.design.gains == run.gains
     html = files.html.read_text(encoding="utf-8")
