@@ -1107,3 +1107,35 @@ def test_a_ctrl_c_swallowed_by_a_library_still_ends_the_command():
     assert _signal.getsignal(_signal.SIGINT) is _signal.default_int_handler
     assert not _interrupt.requested()
     _interrupt.check()
+
+
+def test_a_library_broken_by_a_ctrl_c_ends_the_command_as_an_interrupt():
+    """A SIGINT during numba's first compile can leave the compiler failing with a RuntimeError
+    ("no compiled object yet") instead of raising KeyboardInterrupt (seen in a fresh-install
+    trial, 2 in 10 tries): once the interrupt was noted, the command ends with exit 130 and one
+    line, not a traceback. Without a Ctrl-C the same error is not taken for one."""
+    import signal as _signal
+
+    import typer
+    from typer.testing import CliRunner
+
+    from lyapforce.cli._common import guarded
+
+    def compile_step(interrupt: bool) -> None:
+        if interrupt:
+            try:
+                os.kill(os.getpid(), _signal.SIGINT)
+                time.sleep(0.05)
+            except KeyboardInterrupt:
+                pass  # the library catches it somewhere inside ...
+        raise RuntimeError("no compiled object yet for <Library '_accel'>")  # ... and breaks
+
+    for interrupt, code in ((True, 130), (False, 1)):
+        app = typer.Typer()
+        app.command()(guarded(lambda interrupt=interrupt: compile_step(interrupt)))
+        res = CliRunner().invoke(app, [])
+        assert res.exit_code == code, res.output
+        if interrupt:
+            assert res.output.strip() == "error: interrupted."
+        else:
+            assert isinstance(res.exception, RuntimeError)

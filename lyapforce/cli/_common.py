@@ -208,7 +208,16 @@ def guarded(fn: F) -> F:
                     warnings.simplefilter("default")
                     for category in _IGNORED:
                         warnings.simplefilter("ignore", category)
-                    out = fn(*args, **kwargs)
+                    try:
+                        out = fn(*args, **kwargs)
+                    except Exception as exc:
+                        # A Ctrl-C can break a library half-way through without reaching us as
+                        # KeyboardInterrupt (numba's compiler then fails with "no compiled object
+                        # yet"): once a SIGINT was noted, whatever the command raises is the
+                        # interrupt's doing.
+                        if _interrupt.requested():
+                            raise KeyboardInterrupt from exc
+                        raise
                     # A Ctrl-C that a library swallowed (raised inside a finaliser) still ends here.
                     _interrupt.check()
                     _flush_stdout()  # a closed pipe or a full disk shows here, not at exit
