@@ -142,8 +142,11 @@ def test_tune_report_prints_what_the_simulations_showed(tmp_path, monkeypatch):
     res = runner.invoke(app, ["tune", str(POINT), "--report", str(tmp_path / "rep"), "-q"])
     assert res.exit_code == 0, res.output
     (job,) = jobs
-    text = res.stdout[res.stdout.index("(c) What the simulations showed:"):]
+    text = res.stdout[res.stdout.index("(c) What the simulations showed (evidence, not proof"):]
     f_d = float(job.problem.task.force)
+    # the impact result comes first, said to be outside the theorem, in the envelope's words
+    impact = res.stdout[res.stdout.index("At impact (the theorem assumes contact is permanent"):]
+    assert job.envelope is not None and job.envelope.summary() in impact.splitlines()[1]
     assert job.runs
     for r in job.runs:
         line = next(s for s in text.splitlines() if s.strip().startswith(f"simulation: {run_label(r)}:"))

@@ -86,8 +86,8 @@ def render_headline(run: Design, roa=None, e_max: float | None = None, report: P
         "  simulations: not run by tune; `lyapforce tune … --report DIR` (or `lyapforce simulate`) "
         "shows peak contact forces, overshoot and contact losses."
         if report is None else
-        f"  simulations: in the report, {Path(report) / 'report.html'} (peak contact forces, overshoot "
-        "and contact losses)."
+        f"  simulations and impact: below, after the job, and in the report, {Path(report) / 'report.html'} "
+        "(peak contact forces, overshoot, contact losses, the envelope): outside what the verdict covers."
     )
     return "\n".join(lines)
 
@@ -164,8 +164,10 @@ def guaranteed_region(run: Design):  # noqa: ANN201 - RegionOfAttraction or None
 def render_simulations(job) -> str:  # noqa: ANN001 - JobResult, imported lazily
     """What the job's simulations showed, as the report's summary says it (group (c)).
 
-    Per run: converged or not, contact losses, peak contact force and overshoot (× f_d); the
-    campaign's successes, runs that lost contact, worst peak and worst overshoot.
+    First the envelope's impact result (which surfaces, how fast: outside the theorem, which
+    assumes permanent contact), then per run: converged or not, contact losses, peak contact
+    force and overshoot (× f_d); the campaign's successes, runs that lost contact, worst peak
+    and worst overshoot.
 
     Parameters
     ----------
@@ -178,10 +180,18 @@ def render_simulations(job) -> str:  # noqa: ANN001 - JobResult, imported lazily
     """
     from ..report.wording import summary_groups
 
-    group = next((g for g in summary_groups(job) if g["id"] == "simulation"), None)
-    if group is None:
-        return ""
-    return "\n".join([f"{group['title']}:", *(f"  {r['label']}: {r['value']}" for r in group["rows"])])
+    groups = summary_groups(job)
+    group = next((g for g in groups if g["id"] == "simulation"), None)
+    linear = next((g for g in groups if g["id"] == "linearised"), None)
+    impact = [r for r in (linear["rows"] if linear else []) if r["label"].startswith("envelope:")]
+    lines = []
+    if impact:
+        lines += ["At impact (the theorem assumes contact is permanent; this is not covered by it):",
+                  *(f"  {r['label']}: {r['value']}" for r in impact)]
+    if group is not None:
+        lines += [f"{group['title']} (evidence, not proof; runs may start outside the guaranteed region):",
+                  *(f"  {r['label']}: {r['value']}" for r in group["rows"])]
+    return "\n".join(lines)
 
 
 def render_tune(run: Design, region=None, report: Path | None = None) -> str:  # noqa: ANN001
