@@ -8,6 +8,7 @@ in tests.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -528,15 +529,20 @@ def plot_region_grid(region: Any, comparison: Any = None, path: str | Path | Non
     return _finish(fig, path)
 
 
+def _hline_over(ax: Any, x0: float, x1: float, y: float, **kw: Any) -> None:
+    ax.hlines(y, x0, x1, **kw)
+
+
 def _limit_line(draw: Any, value: float, shown: tuple[float, float], label: str,
-                color: str) -> None:
-    """``draw(value)`` (``axvline``/``axhline``) when inside ``shown``, else a legend-only entry."""
+                color: str, ax: Any = None) -> None:
+    """``draw(value)`` (``axvline``/``axhline``/a ``hlines`` over a range) when inside ``shown``,
+    else a legend-only entry on ``ax`` (default: the axes ``draw`` is bound to)."""
     lo, hi = float(min(shown)), float(max(shown))
     if lo <= value <= hi:
         draw(value, color=color, lw=1.2, label=label)
         return
     side = "above" if value > hi else "below"
-    ax = draw.__self__
+    ax = draw.__self__ if ax is None else ax
     ax.plot([], [], color=color, lw=1.2, ls="none", marker="none",
             label=f"{label} ({side} the plotted range)")
 
@@ -548,8 +554,9 @@ def plot_envelope(env: Any, path: str | Path | None = None) -> Figure:
     axis, foam 1e3 to steel 1e7 N/m; set-point approach speed on a log axis): the peak normal
     force (N) and the overshoot ratio ``peak / f_d``. Cells where the digital loop is unstable
     are blank, cells that lose contact are hatched; lines mark ``[k_min, k_max]``,
-    ``k_max_sampled`` and ``approach_speed_max`` (a limit outside the axes is drawn as no line:
-    its legend entry says "above the plotted range" or "below").
+    ``k_max_sampled`` and ``approach_speed_max`` (over ``[k_min, k_max]``, the stiffnesses it is
+    the worst case over; a limit outside the axes is drawn as no line: its legend entry says
+    "above the plotted range" or "below"). One legend, below the panels.
 
     Parameters
     ----------
@@ -595,10 +602,14 @@ def plot_envelope(env: Any, path: str | Path | None = None) -> Figure:
             _limit_line(ax.axvline, ks, (im.stiffness[0], im.stiffness[-1]), lab, "C3")
         v = env.approach.speed_max
         if v is not None:
-            lab = f"largest approach speed without bounce: {v:.3g} m/s"
-            _limit_line(ax.axhline, v, (im.speed[0], im.speed[-1]), lab, "C1")
-        if ks or v is not None:
-            ax.legend(loc="lower left", fontsize="x-small")
+            # computed as the worst case over k in [k_min, k_max]: drawn over that range only
+            lab = f"largest approach speed without bounce, k in [k_min, k_max]: {v:.3g} m/s"
+            _limit_line(functools.partial(_hline_over, ax, lo, hi), v, (im.speed[0], im.speed[-1]),
+                        lab, "C1", ax)
+    handles, names = axes[0].get_legend_handles_labels()
+    if handles:  # one legend for both panels, below them, where it covers no data
+        fig.legend(handles, names, loc="outside lower center", ncols=min(len(handles), 2),
+                   fontsize="small", frameon=False)
     axes[0].set_ylabel("set-point approach speed, m/s")
     fig.suptitle(f"Impact envelope at β = {im.beta:.3g} kg ({env.approach.integral} integral; "
                  "hatched: loses contact; blank: unstable)", fontsize="medium")

@@ -794,9 +794,11 @@ def test_figure_names_a_limit_above_the_plotted_range_instead_of_drawing_it():
     ks = env.k_max_sampled.k_max
     assert ks > FIGURE_STIFFNESS[1]
     fig = plot_envelope(env)
+    (legend,) = fig.legends  # one legend for both panels, below them (it covers no data)
+    texts = [t.get_text() for t in legend.get_texts()]
+    assert any("largest stiffness" in t and "above the plotted range" in t for t in texts)
+    assert all(ax.get_legend() is None for ax in fig.axes)
     for ax in fig.axes[:2]:
-        texts = [t.get_text() for t in ax.get_legend().get_texts()]
-        assert any("largest stiffness" in t and "above the plotted range" in t for t in texts)
         xs = [float(np.asarray(ln.get_xdata())[0]) for ln in ax.lines if len(ln.get_xdata())]
         assert all(x <= FIGURE_STIFFNESS[1] for x in xs)  # nothing drawn off the axis
     # inside the range it is a line, as before
@@ -941,3 +943,22 @@ def test_ur5_sensor_example_envelope_runs_with_the_sensor_in_the_loop():
     assert d["approach_speed_max"] is not None and d["approach_speed_max"] > 0
     assert "a 100 Hz force filter of order 2" in d["k_max_sampled_detail"]["scope"]
     assert "with a 100 Hz filter and a 2-sample delay" in d["summary"]
+
+
+def test_figure_draws_the_approach_limit_over_the_stiffness_range_it_covers():
+    """approach_speed_max is the worst case over k in [k_min, k_max]: its line spans that range
+    only, not stiffnesses where contact is lost at any speed."""
+    from lyapforce.plots import plot_envelope
+
+    p = _point_problem(stiffness=(5e3, 2e4), duration=0.5)
+    env = envelope(p, confirm=False)
+    v = env.approach.speed_max
+    assert v is not None
+    fig = plot_envelope(env)
+    lo, hi = env.stiffness_range
+    for ax in fig.axes[:2]:
+        (segs,) = [c.get_segments() for c in ax.collections if c.get_label().startswith("largest approach")]
+        (seg,) = segs
+        assert seg[0][0] == pytest.approx(lo) and seg[1][0] == pytest.approx(hi)
+        assert seg[0][1] == pytest.approx(v) and seg[1][1] == pytest.approx(v)
+
