@@ -205,9 +205,11 @@ def check_workers(workers: int, runs: int | None = None, *, field: str = "--work
     cpus = cpu_count()
     hard = HARD_WORKERS_PER_CPU * cpus
     if workers > hard:
-        raise WorkLimitError(field, f"{workers:.3g} worker processes on {cpus} CPU(s) is more than "
-                                    f"{hard} ({HARD_WORKERS_PER_CPU} per CPU), a limit --force does not "
-                                    f"lift; use at most {WORKERS_PER_CPU * cpus}.")
+        raise WorkLimitError(field, f"{workers} worker processes on {cpus} CPU(s) are far too many: "
+                                    f"more than {WORKERS_PER_CPU * cpus} ({WORKERS_PER_CPU} per CPU) only "
+                                    "slows the runs down, and --force allows at most "
+                                    f"{hard} ({HARD_WORKERS_PER_CPU} per CPU); use at most "
+                                    f"{WORKERS_PER_CPU * cpus}.")
     _refuse_above_cap(
         workers > WORKERS_PER_CPU * cpus,
         field,

@@ -753,8 +753,9 @@ class TestCaps:
         assert info.value.field == "--workers"
         with allow_large_work():
             assert check_workers(hard) == hard
-            with pytest.raises(WorkLimitError, match="--force does not lift"):
+            with pytest.raises(WorkLimitError, match=f"--force allows at most {hard}") as info:
                 check_workers(hard + 1)
+            assert f"{hard + 1} worker processes" in str(info.value)  # the number as given, not 1e+04
 
     @pytest.mark.parametrize("force", [[], ["--force"]], ids=["plain", "forced"])
     def test_fork_bomb_refused_before_choosing_gains(self, force: list[str]) -> None:
