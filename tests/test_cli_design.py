@@ -358,3 +358,23 @@ def test_check_and_tune_json_scope_and_bounds_are_report_json_s():
     point = json.loads(tuned.stdout)
     assert point["bounds"]["proven"] is True and point["scope"]["bounds_proven"] is True
     assert point["bounds"]["branches"] == [] and set(point["bounds"]["extreme_branches"].values()) == {None}
+
+
+def test_tune_headline_says_which_arm_box_and_branches_its_bounds_cover():
+    """The verdict's line names the arm, the box, ‖e‖ ≤ e_max and the IK branches the bounds were
+    taken over (the worst case's λ_M branch), from the bounds result itself; a problem with
+    bounds given in the file has no arm and no such line."""
+    from lyapforce.spec import default_problem
+    from lyapforce.workflow import problem_bounds
+
+    res = run(["tune", "-q"])
+    assert res.exit_code == 0, res.output
+    line = next(ln for ln in res.stdout.splitlines() if ln.strip().startswith("covers:"))
+    result = problem_bounds(default_problem(), show_progress=False).result
+    ws = result.workspace
+    assert line.strip().startswith(f"covers: {result.robot} over the box x ∈ [{ws.lower[0]:g}, {ws.upper[0]:g}]")
+    assert f"‖e‖ ≤ {ws.e_max:g} m" in line
+    assert "IK branches " + ", ".join(b.name for b in result.branches) in line
+    assert f"λ_M on {result.lambda_max_at.branch}" in line
+    given = run(["tune", POINT, "-q"])
+    assert given.exit_code == 0 and "covers:" not in given.stdout

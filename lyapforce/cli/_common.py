@@ -36,7 +36,7 @@ __all__ = [
     "BROKEN_PIPE", "num", "ProblemArg", "GivenGainsProblemArg", "KpOpt", "KdOpt", "KfOpt", "KiOpt", "LambdaMaxOpt", "PhiOpt",
     "LambdaMinOpt", "KMinOpt", "KMaxOpt", "JsonFlag", "QuietFlag", "IntegralOpt", "IntegralLimitOpt",
     "ContactThresholdOpt", "INTEGRAL_HELP", "Overrides", "override_flags", "design_json", "stage", "gains_text", "design_gains_text", "rows_text", "solver_lines",
-    "bounds_text", "rho_window_text", "robustness_rho", "robustness_text", "GAIN_TEXT",
+    "bounds_text", "coverage_text", "rho_window_text", "robustness_rho", "robustness_text", "GAIN_TEXT",
     "CONTROLLER_FLAGS", "controller_flag_error", "FLAG_FIELDS", "flag_for",
 ]
 
@@ -797,6 +797,33 @@ def bounds_text(bounds: PlantBounds) -> str:
     """
     text = f"λ_M = {num(bounds.lambda_max, 'kg')}, Φ = {num(bounds.phi, 'kg')}"
     return text if bounds.lambda_min is None else f"{text}, λ_m = {num(bounds.lambda_min, 'kg')}"
+
+
+def coverage_text(result: Any) -> str | None:
+    """Which arm, box and IK branches a robot's bounds (and so the verdict) cover, in one line.
+
+    Parameters
+    ----------
+    result : BoundsResult
+        :attr:`lyapforce.workflow.ProblemBounds.result`.
+
+    Returns
+    -------
+    str or None
+        ``"ur5 over the box x ∈ [0.3, 0.5], … m, ‖e‖ ≤ 0.05 m, IK branches left_up, … (worst
+        case; λ_M on right_down)"``; None for bounds given in the problem file (no arm).
+    """
+    ws = getattr(result, "workspace", None)
+    if ws is None or str(result.kind) == "given":
+        return None
+    box = ", ".join(f"{c} ∈ [{num(lo)}, {num(hi)}]" for c, lo, hi in zip("xyz", ws.lower, ws.upper, strict=True))
+    names = [b.name for b in result.branches] or [ws.branch]
+    text = f"{result.robot} over the box {box} m, ‖e‖ ≤ {num(ws.e_max)} m, IK branch{'es' if len(names) > 1 else ''} {', '.join(names)}"
+    if len(names) > 1 and result.lambda_max_at is not None and result.lambda_max_at.branch:
+        text += f" (worst case; λ_M on {result.lambda_max_at.branch})"
+    if result.unreachable_branches:
+        text += f"; {', '.join(result.unreachable_branches)} left out (do not reach the whole box)"
+    return text
 
 
 def rho_window_text(interval: tuple[float, float] | None) -> str:

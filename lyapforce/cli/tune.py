@@ -27,6 +27,7 @@ from ._common import (
     ProblemArg,
     QuietFlag,
     bounds_text,
+    coverage_text,
     design_json,
     emit_json,
     guarded,
@@ -75,6 +76,9 @@ def render_headline(run: Design, roa=None, e_max: float | None = None, report: P
     lines = [
         f"verdict: {'CERTIFIED' if run.certified else 'NOT certified'} — {scope.describe()}",
     ]
+    covers = coverage_text(run.bounds.result)
+    if covers is not None:
+        lines.append(f"  covers: {covers}")
     if roa is not None:
         lines.append(region_line(roa, e_max))
     lines.append(
