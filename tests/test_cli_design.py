@@ -68,7 +68,7 @@ def test_check_text_output():
     assert res.stdout.count("--k-min/--k-max") == 1, res.stdout
     assert "linearised verdict: give --k-min/--k-max (and --lambda-min) to compute it." in res.stdout
     assert "linearised loop" not in res.stdout.split("\n\n")[0]
-    assert "nearest certified gains: lyapforce repair --kp 200 --kd 20 --kf 0 --ki 50 --lambda-max 6 --phi 4" in res.stdout
+    assert "nearest certified gains, found by running: lyapforce repair --kp 200 --kd 20 --kf 0 --ki 50 --lambda-max 6 --phi 4" in res.stdout
 
 
 def test_check_not_certified_headline_gives_the_linearised_verdict_and_a_working_repair():
@@ -81,7 +81,7 @@ def test_check_not_certified_headline_gives_the_linearised_verdict_and_a_working
     head = res.stdout.split("\n\n")[0]
     assert "linearised loop over the ranges: UNSTABLE" in head
     assert "B and k frozen in time" in head
-    line = next(s for s in head.splitlines() if "nearest certified gains:" in s).split(": ", 1)[1]
+    line = next(s for s in head.splitlines() if "nearest certified gains, found by running:" in s).split(": ", 1)[1]
     rep = run([*shlex.split(line)[1:], "--json", "-q"])
     assert rep.exit_code == 0, rep.output
     assert json.loads(rep.stdout)["certified"] is True

@@ -628,7 +628,7 @@ def test_not_certified_summary_gives_the_linearised_verdict_and_the_repair_comma
     theorem = text[text.index("(a) The theorem"):text.index("(b) The linearised loop")]
     assert "NOT CERTIFIED" in text
     assert "linearised loop over the ranges UNSTABLE (max Re λ = 2.5 1/s" in theorem
-    assert "nearest certified gains lyapforce repair examples/point_mass.toml --kp 100 --kd 10 --kf 0 --ki 5" in theorem
+    assert "nearest certified gains, found by running lyapforce repair examples/point_mass.toml --kp 100 --kd 10 --kf 0 --ki 5" in theorem
     assert "guaranteed region of initial conditions none (no ρ window)" in theorem
 
 

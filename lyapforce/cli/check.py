@@ -204,7 +204,7 @@ def render_headline(  # noqa: ANN001 - lazily imported types
             lines.append(
                 f"  linearised loop over the ranges: {linearized_verdict_text(lin, LINEAR_SEARCH_ANY_SPD.short(), plain=True)}"
             )
-        lines.append(f"  nearest certified gains: {repair_command_line(res, stiffness, problem)}")
+        lines.append(f"  nearest certified gains, found by running: {repair_command_line(res, stiffness, problem)}")
     return "\n".join(lines)
 
 

@@ -382,7 +382,7 @@ def summary_groups(job: JobResult) -> list[dict[str, Any]]:
                     "value": linearized_verdict_text(lv, b.linearized_scope.short()),
                 }
             )
-        theorem.append({"label": "nearest certified gains", "value": repair_command(job)})
+        theorem.append({"label": "nearest certified gains, found by running", "value": repair_command(job)})
 
     linear: list[dict[str, str]] = []
     if b is not None and lv is not None:
