@@ -587,7 +587,7 @@ def certificate_failures(cert: Certificate) -> list[str]:
             )
     for name, c in cert.sdot_coefficient.items():
         if not (math.isfinite(c) and c > 0):
-            out.append(f"ṡ_n² coefficient k(ρk'_F − k_I) at {name} is {c:.4g}, not > 0")
+            out.append(f"ṡ_n² coefficient k(ρk'_F − k_I), k'_F = 1 + k_F, at {name} is {c:.4g}, not > 0")
     return out
 
 
