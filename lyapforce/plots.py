@@ -111,6 +111,9 @@ class Trace:
         Why the run was stopped, with ``divergence_time``.
     divergence_time : float, optional
         When, s.
+    sample_period : float
+        The controller period T of the run, s (0: continuous time, where V is the proof's
+        function while in contact; for a digital loop it is drawn for reference only).
     """
 
     t: np.ndarray
@@ -126,6 +129,7 @@ class Trace:
     rho: float | None = None
     divergence: str | None = None
     divergence_time: float | None = None
+    sample_period: float = 0.0
 
 
 def trace_of(result: Any, points: int | None = None) -> Trace:
@@ -171,6 +175,7 @@ def trace_of(result: Any, points: int | None = None) -> Trace:
         rho=s.rho,
         divergence=m.divergence_reason if m.diverged else None,
         divergence_time=m.divergence_time if m.diverged else None,
+        sample_period=float(s.sample_period),
     )
 
 
@@ -251,7 +256,11 @@ def simulation_figure(traces: Sequence[Trace], *, title: str = "") -> Figure:
                   transform=ax_v.transAxes)
     rhos = {tr.rho for tr in traces if tr.rho is not None}
     if has_v and len(rhos) == 1:
-        ax_v.set_title(f"Lyapunov function (29)-(30), ρ = {rhos.pop():.3g} 1/s", fontsize="small")
+        periods = {tr.sample_period for tr in traces if tr.lyapunov is not None}
+        digital = max(periods, default=0.0)
+        ax_v.set_title(f"Lyapunov function (29)-(30), ρ = {rhos.pop():.3g} 1/s"
+                       + ("" if digital == 0 else f"; for reference only: a digital loop (T = {digital * 1e3:.3g} ms) "
+                          "is not what the theorem covers"), fontsize="small")
     if any(tr.penetration is not None for tr in traces):
         ax_c.axhline(0.0, color="0.5", lw=0.8)
         ax_c.set_ylabel("penetration\n(mm)")

@@ -147,3 +147,24 @@ def test_plot_certified_region_draws_the_exact_stable_set_when_given():
     assert labels[0].startswith("stable, exact") and f"{100 * rc.certified_share:.0f}% of it certified" in labels[0]
     assert len(labels) == len(without.get_legend().get_texts()) + 1
     assert len(_contour_sets(with_stable)) == len(_contour_sets(without)) + 2
+
+
+def test_v_panel_of_a_digital_run_says_it_is_for_reference_only():
+    """V (29) is the proof's function for the continuous-time law in contact: drawn for a
+    digital loop, the panel says it is for reference only, and says nothing for T = 0."""
+    import dataclasses
+
+    import numpy as np
+
+    from lyapforce.plots import Trace, simulation_figure
+
+    t = np.linspace(0.0, 1.0, 50)
+    base = Trace(t=t, force=10 + 0 * t, force_desired=10.0, normal_error=0 * t, tangential_error=0 * t,
+                 lyapunov=np.exp(-t), in_contact=np.ones_like(t, dtype=bool), penetration=1e-3 + 0 * t,
+                 rho=4.0, sample_period=1e-3)
+    titles = [ax.get_title() for ax in simulation_figure([base]).axes]
+    assert any("for reference only" in s and "T = 1 ms" in s for s in titles), titles
+    continuous = dataclasses.replace(base, sample_period=0.0)
+    titles = [ax.get_title() for ax in simulation_figure([continuous]).axes]
+    assert any(s.startswith("Lyapunov function (29)-(30)") for s in titles)
+    assert not any("for reference" in s for s in titles)
