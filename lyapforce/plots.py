@@ -244,7 +244,8 @@ def simulation_figure(traces: Sequence[Trace], *, title: str = "") -> Figure:
         if free.any():
             ax_c.fill_between(traces[0].t, 0, 1, where=free, color="0.85",
                               transform=ax_c.get_xaxis_transform(), label="free space", step="post")
-            ax_c.legend(loc="best", fontsize=8, frameon=False)
+            if free.mean() >= 0.01:  # a legend entry for shading one can see (not a first sample)
+                ax_c.legend(loc="best", fontsize=8, frameon=False)
     if fd is not None:
         ax_f.axhline(fd, color="0.3", ls="--", lw=0.9, label="$f_{dn}$")
     ax_f.set_ylabel("normal force (N)")
@@ -259,8 +260,8 @@ def simulation_figure(traces: Sequence[Trace], *, title: str = "") -> Figure:
         periods = {tr.sample_period for tr in traces if tr.lyapunov is not None}
         digital = max(periods, default=0.0)
         ax_v.set_title(f"Lyapunov function (29)-(30), ρ = {rhos.pop():.3g} 1/s"
-                       + ("" if digital == 0 else f"; for reference only: a digital loop (T = {digital * 1e3:.3g} ms) "
-                          "is not what the theorem covers"), fontsize="small")
+                       + ("" if digital == 0 else f"; for reference only (digital loop, T = {digital * 1e3:.3g} ms)"),
+                       fontsize="small")
     if any(tr.penetration is not None for tr in traces):
         ax_c.axhline(0.0, color="0.5", lw=0.8)
         ax_c.set_ylabel("penetration\n(mm)")
