@@ -110,6 +110,9 @@ class Design:
     envelope_requirement : EnvelopeRequirement or None
         Whether the gains meet ``design.max_force`` / ``design.approach_speed``
         (:mod:`lyapforce.envelope`); None when the problem sets neither.
+    completed_from : tuple of (str, str)
+        For a partial set of given gains: each gain not given, with where it was taken from
+        (``("kd", "tuned")``); empty otherwise.
     """
 
     problem: Problem
@@ -123,6 +126,7 @@ class Design:
     sampled: SampledVerdict | None = None
     sampled_tune: SampledTuneResult | None = None
     envelope_requirement: Any = None
+    completed_from: tuple[tuple[str, str], ...] = ()
 
     @property
     def certified(self) -> bool:
@@ -350,10 +354,12 @@ def design(
     if problem.design.max_force is not None or problem.design.approach_speed is not None:
         return _design_for_envelope(problem, gains, bounds, sample_period, solver)
     chosen, source = _given_gains(problem, gains)
+    completed: tuple[tuple[str, str], ...] = ()
     if chosen is None and source is GainSource.GIVEN:
         assert isinstance(gains, Mapping)
         base = design(problem, bounds=bounds, sample_period=sample_period, solver=solver)
         chosen = replace(base.gains, **{k: float(v) for k, v in gains.items()})
+        completed = tuple((name, str(base.source)) for name in GAIN_NAMES if name not in gains)
     pb = bounds.plant
     env = problem.environment
     stiffness = (env.stiffness_min, env.stiffness_max)
@@ -373,7 +379,9 @@ def design(
             verdict = constraint.verdict(chosen)
             status = SamplePeriodStatus.MET if verdict.stable else SamplePeriodStatus.VIOLATED
         rho = float(chk.rho) if chk.certified and chk.rho is not None else None
-        return Design(problem, bounds, chosen, source, chk, rho, None, status, verdict, None)
+        return Design(problem, bounds, chosen, source, chk, rho, None, status, verdict, None,
+                      completed_from=completed if source is GainSource.GIVEN and isinstance(gains, Mapping)
+                      and not isinstance(gains, Gains) else ())
 
     if constraint is not None:
         from . import sampled

@@ -261,3 +261,21 @@ def test_bounds_over_a_box_that_leaves_out_the_error_ball_say_so(floor, leaves):
         warnings.simplefilter("always")
         problem_bounds(dataclasses.replace(base, robot=point.robot), show_progress=False)
     assert not [w for w in caught if issubclass(w.category, BoundsCoverageWarning)]
+
+
+def test_partial_gains_say_which_gains_were_completed_and_from_where():
+    """A partial mapping of gains is completed from the base design; the design records which
+    gains were not given and where they came from, and the command line's gains text says so."""
+    from lyapforce.cli._common import design_gains_text
+    from lyapforce.spec import load_problem
+    from lyapforce.workflow import design
+
+    problem = load_problem(Path(__file__).resolve().parents[1] / "examples" / "point_mass.toml")
+    base = design(problem, show_progress=False)
+    part = design(problem, {"kp": 150.0}, show_progress=False)
+    assert part.gains.kp == 150.0 and (part.gains.kd, part.gains.ki) == (base.gains.kd, base.gains.ki)
+    assert part.completed_from == (("kd", str(base.source)), ("kf", str(base.source)), ("ki", str(base.source)))
+    assert f"(given, with k_D, k_F, k_I from the {base.source} design, " in design_gains_text(part)
+    full = design(problem, base.gains, show_progress=False)
+    assert full.completed_from == () and "(given, " in design_gains_text(full)
+    assert base.completed_from == ()

@@ -733,7 +733,13 @@ def design_gains_text(run: Any, certified: bool | None = None) -> str:
     str
     """
     ok = run.certified if certified is None else certified
-    return f"{gains_text(run.gains)} ({run.source}, {'certified' if ok else 'NOT certified'})"
+    done = getattr(run, "completed_from", ())
+    source = str(run.source)
+    if done:  # a partial set of flags: say which gains were not given and where they come from
+        symbol = {key: sym for key, sym, _ in GAIN_TEXT}
+        names = ", ".join(symbol.get(k, k) for k, _ in done)
+        source = f"given, with {names} from the {done[0][1]} design"
+    return f"{gains_text(run.gains)} ({source}, {'certified' if ok else 'NOT certified'})"
 
 
 def solver_lines(stats: Any, inaccurate: bool, what: str) -> list[str]:
