@@ -1059,15 +1059,27 @@ class Envelope:
                 f"{filt} and {dly}; no computation/command delay (the command acts at the "
                 f"sample it is computed from); isotropic β in [λ_m, λ_M]")
 
+    @property
+    def scope(self) -> Any:
+        """What the envelope covers (:data:`lyapforce.status.ENVELOPE_ISOTROPIC`: the linearised
+        loop, frozen isotropic B = βI over [λ_m, λ_M] and frozen k; continuous time when T = 0)."""
+        import dataclasses
+
+        from .status import ENVELOPE_ISOTROPIC, TimeModel
+
+        if self.sample_period > 0:
+            return ENVELOPE_ISOTROPIC
+        return dataclasses.replace(ENVELOPE_ISOTROPIC, time=TimeModel.CONTINUOUS)
+
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready form: the three numbers first, then the details."""
+        """JSON-ready form: the three numbers first, then the details (``scope``: the one scope
+        object of every ``--json`` and ``report.json``)."""
         return {
             "k_max_continuous": self.k_max_continuous,
             "k_max_sampled": self.k_max_sampled.k_max,
             "approach_speed_max": self.approach.speed_max,
             "summary": self.summary(),
-            "scope": "linearised loop, frozen isotropic B = βI over [λ_m, λ_M] and frozen k; "
-            "not a certificate for the arm's inertia set",
+            "scope": self.scope.document(),
             "gains": to_dict(self.gains),
             "lambda_min": self.lambda_min,
             "lambda_max": self.lambda_max,

@@ -399,7 +399,10 @@ class JobResult:
 
     @property
     def envelope_scope(self) -> Scope:
-        """What the envelope covers: :data:`lyapforce.status.ENVELOPE_ISOTROPIC`, continuous when T = 0."""
+        """What the envelope covers: :data:`lyapforce.status.ENVELOPE_ISOTROPIC`, continuous when T = 0
+        (:attr:`lyapforce.envelope.Envelope.scope` when the job has an envelope)."""
+        if self.envelope is not None:
+            return self.envelope.scope
         if self.problem.simulation.sample_period > 0:
             return ENVELOPE_ISOTROPIC
         return dataclasses.replace(ENVELOPE_ISOTROPIC, time=TimeModel.CONTINUOUS)

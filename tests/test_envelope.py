@@ -962,3 +962,20 @@ def test_figure_draws_the_approach_limit_over_the_stiffness_range_it_covers():
         assert seg[0][0] == pytest.approx(lo) and seg[1][0] == pytest.approx(hi)
         assert seg[0][1] == pytest.approx(v) and seg[1][1] == pytest.approx(v)
 
+
+
+def test_envelope_json_scope_is_the_scope_object_of_every_output():
+    """``envelope --json`` gives its scope as report.json and check/tune do (Scope.document):
+    the linearised group, frozen isotropic B, and not a certificate for the robot."""
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+    from lyapforce.status import ENVELOPE_ISOTROPIC
+
+    r = CliRunner().invoke(app, ["envelope", "examples/point_mass.toml", "--json", "--no-confirm", "-q"])
+    assert r.exit_code == 0, r.output
+    import json
+
+    scope = json.loads(r.stdout)["scope"]
+    assert scope == ENVELOPE_ISOTROPIC.document()
+    assert scope["group"] == "linearised" and scope["covers_robot"] is False
