@@ -128,8 +128,9 @@ def test_tune_with_report_says_where_the_simulations_are(tmp_path, monkeypatch):
     monkeypatch.setattr(tune_cli, "write_tune_report", fake_report)
     res = runner.invoke(app, ["tune", str(POINT), "--report", str(out), "-q"])
     assert res.exit_code == 0, res.output
-    line = next(s for s in res.stdout.splitlines() if s.strip().startswith("simulations:"))
+    line = next(s for s in res.stdout.splitlines() if s.strip().startswith("simulations and impact:"))
     assert "not run by tune" not in line and str(out / "report.html") in line
+    assert "outside what the verdict covers" in line
     # without --report the headline still points to where they can be run
     plain = runner.invoke(app, ["tune", str(POINT), "-q"]).stdout
     line = next(s for s in plain.splitlines() if s.strip().startswith("simulations:"))
