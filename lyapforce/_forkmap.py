@@ -22,7 +22,7 @@ import warnings
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
-__all__ = ["fork_map", "fork_workers"]
+__all__ = ["fork_map", "fork_workers", "end_pool"]
 
 T = TypeVar("T")
 
@@ -117,7 +117,7 @@ def fork_map(fn: Callable[..., T], args: Sequence[tuple], *, workers: int | None
         futures = [pool.submit(_call, tuple(a)) for a in args]
         done = [f.result() for f in futures]
     except BaseException:
-        _end(pool)
+        end_pool(pool)
         raise
     finally:
         _TASK.clear()
@@ -130,14 +130,25 @@ def fork_map(fn: Callable[..., T], args: Sequence[tuple], *, workers: int | None
     return out
 
 
-def _end(pool: Any) -> None:
-    """End the pool's workers now: cancel what is queued, terminate, then kill after a grace."""
+def end_pool(pool: Any, *, grace: float = GRACE) -> None:
+    """End a process pool's workers now: cancel what is queued, terminate, kill after ``grace`` s.
+
+    Parameters
+    ----------
+    pool : concurrent.futures.ProcessPoolExecutor
+        The pool (its own workers and, through them, nothing else: workers have no children).
+    grace : float
+        Seconds the terminated workers together get before each left is killed.
+    """
+    import time
+
     procs = list((getattr(pool, "_processes", None) or {}).values())
     pool.shutdown(wait=False, cancel_futures=True)
     for proc in procs:
         proc.terminate()
+    deadline = time.monotonic() + grace
     for proc in procs:
-        proc.join(timeout=GRACE)
+        proc.join(timeout=max(deadline - time.monotonic(), 0.0))
         if proc.is_alive():
             proc.kill()
-            proc.join(timeout=GRACE)
+            proc.join(timeout=grace)

@@ -695,19 +695,12 @@ def _ignore_sigint() -> None:
 
 
 def _stop_pool(pool: Any, inflight: set[Any]) -> None:
-    """Cancel what is queued and end the workers now (terminate, then kill after a grace)."""
+    """Cancel what is queued and end the workers now (:func:`lyapforce._forkmap.end_pool`)."""
+    from ._forkmap import end_pool
+
     for fut in inflight:
         fut.cancel()
-    procs = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in procs:
-        proc.terminate()
-    deadline = time.monotonic() + SHUTDOWN_TIMEOUT
-    for proc in procs:
-        proc.join(timeout=max(deadline - time.monotonic(), 0.0))
-        if proc.is_alive():
-            proc.kill()
-            proc.join(timeout=SHUTDOWN_TIMEOUT)
+    end_pool(pool, grace=SHUTDOWN_TIMEOUT)
 
 
 def _steps_per_run(problem: Problem, kwargs: dict[str, Any]) -> int:

@@ -72,6 +72,7 @@ from .spec import ControllerSpec, Gains, PlantBounds, Problem, SensorSpec, to_di
 from .tolerances import SAMPLED_BISECTION_RTOL, SAMPLED_SPECTRAL_RTOL
 
 __all__ = [
+    "envelope_scope",
     "EnvelopeStatus",
     "SampledStiffnessLimit",
     "ApproachRuns",
@@ -1061,15 +1062,8 @@ class Envelope:
 
     @property
     def scope(self) -> Any:
-        """What the envelope covers (:data:`lyapforce.status.ENVELOPE_ISOTROPIC`: the linearised
-        loop, frozen isotropic B = βI over [λ_m, λ_M] and frozen k; continuous time when T = 0)."""
-        import dataclasses
-
-        from .status import ENVELOPE_ISOTROPIC, TimeModel
-
-        if self.sample_period > 0:
-            return ENVELOPE_ISOTROPIC
-        return dataclasses.replace(ENVELOPE_ISOTROPIC, time=TimeModel.CONTINUOUS)
+        """What the envelope covers (:func:`envelope_scope` at its sample period)."""
+        return envelope_scope(self.sample_period)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form: the three numbers first, then the details (``scope``: the one scope
@@ -1346,3 +1340,28 @@ def meet_requirement(first: Any, redesign: Any) -> tuple[Any, EnvelopeRequiremen
 
 
 __all__ += ["EnvelopeRequirement", "requirement_speed", "check_requirement", "meet_requirement"]
+
+
+def envelope_scope(sample_period: float) -> Any:
+    """What an envelope at controller period ``sample_period`` covers.
+
+    :data:`lyapforce.status.ENVELOPE_ISOTROPIC` (the linearised loop, frozen isotropic
+    B = βI over [λ_m, λ_M] and frozen k), in continuous time when ``sample_period`` is 0.
+
+    Parameters
+    ----------
+    sample_period : float
+        T, s (0: continuous time).
+
+    Returns
+    -------
+    Scope
+    """
+    import dataclasses
+
+    from .status import ENVELOPE_ISOTROPIC, TimeModel
+
+    if sample_period > 0:
+        return ENVELOPE_ISOTROPIC
+    return dataclasses.replace(ENVELOPE_ISOTROPIC, time=TimeModel.CONTINUOUS)
+

@@ -401,11 +401,10 @@ class JobResult:
     def envelope_scope(self) -> Scope:
         """What the envelope covers: :data:`lyapforce.status.ENVELOPE_ISOTROPIC`, continuous when T = 0
         (:attr:`lyapforce.envelope.Envelope.scope` when the job has an envelope)."""
-        if self.envelope is not None:
-            return self.envelope.scope
-        if self.problem.simulation.sample_period > 0:
-            return ENVELOPE_ISOTROPIC
-        return dataclasses.replace(ENVELOPE_ISOTROPIC, time=TimeModel.CONTINUOUS)
+        from .envelope import envelope_scope
+
+        return envelope_scope(self.problem.simulation.sample_period if self.envelope is None
+                              else self.envelope.sample_period)
 
     @property
     def campaign_peak_force(self) -> float | None:

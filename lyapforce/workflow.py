@@ -380,8 +380,7 @@ def design(
             status = SamplePeriodStatus.MET if verdict.stable else SamplePeriodStatus.VIOLATED
         rho = float(chk.rho) if chk.certified and chk.rho is not None else None
         return Design(problem, bounds, chosen, source, chk, rho, None, status, verdict, None,
-                      completed_from=completed if source is GainSource.GIVEN and isinstance(gains, Mapping)
-                      and not isinstance(gains, Gains) else ())
+                      completed_from=completed)
 
     if constraint is not None:
         from . import sampled

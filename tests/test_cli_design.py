@@ -378,3 +378,14 @@ def test_tune_headline_says_which_arm_box_and_branches_its_bounds_cover():
     assert f"λ_M on {result.lambda_max_at.branch}" in line
     given = run(["tune", POINT, "-q"])
     assert given.exit_code == 0 and "covers:" not in given.stdout
+
+
+def test_check_problem_headline_says_which_arm_box_and_branches_its_bounds_cover():
+    """``check PROBLEM`` with a robot names what its bounds cover, as tune does; flags-only
+    bounds (no arm) have no such line."""
+    res = run(["check", "examples/default.toml", *GOOD, "-q"])
+    assert res.exit_code == 0, res.output
+    head = res.stdout.split("\n\n")[0]
+    assert "covers: ur5 over the box x ∈ [0.3, 0.5]" in head and "IK branches left_up" in head
+    flags = run(["check", *GOOD, "--lambda-max", "31.6", "--phi", "16.7", "-q"])
+    assert flags.exit_code == 0 and "covers:" not in flags.stdout

@@ -30,6 +30,7 @@ from ..errors import (
 )
 from ..format import fmt, fmt_interval
 from ..spec import Gains, PlantBounds, Problem, default_problem, load_problem, to_dict
+from ..status import BoundsKind
 
 __all__ = [
     "guarded", "emit_json", "fail", "load_problem_arg", "output_path", "USAGE_ERROR", "INTERRUPTED",
@@ -820,7 +821,7 @@ def coverage_text(result: Any) -> str | None:
         case; λ_M on right_down)"``; None for bounds given in the problem file (no arm).
     """
     ws = getattr(result, "workspace", None)
-    if ws is None or str(result.kind) == "given":
+    if ws is None or result.kind is BoundsKind.GIVEN:
         return None
     box = ", ".join(f"{c} ∈ [{num(lo)}, {num(hi)}]" for c, lo, hi in zip("xyz", ws.lower, ws.upper, strict=True))
     names = [b.name for b in result.branches] or [ws.branch]

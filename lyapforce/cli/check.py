@@ -24,6 +24,7 @@ from ._common import (
     QuietFlag,
     bounds_json,
     bounds_text,
+    coverage_text,
     emit_json,
     gains_text,
     guarded,
@@ -165,7 +166,7 @@ def repair_command_line(
 
 def render_headline(  # noqa: ANN001 - lazily imported types
     res: CheckResult, lin=None, stiffness=None, *, kind: BoundsKind = BoundsKind.GIVEN, problem: Path | None = None,
-    region=None,
+    region=None, covers: str | None = None,
 ) -> str:
     """The verdict with its scope and, when not certified, what the linearised loop does and how to repair.
 
@@ -185,6 +186,8 @@ def render_headline(  # noqa: ANN001 - lazily imported types
     region : (RegionOfAttraction, float), optional
         The guaranteed region of initial conditions and its e_max, m
         (:func:`lyapforce.cli.tune.problem_region`), shown when certified.
+    covers : str, optional
+        Which arm, box and IK branches the bounds cover (:func:`lyapforce.cli._common.coverage_text`).
 
     Returns
     -------
@@ -195,6 +198,8 @@ def render_headline(  # noqa: ANN001 - lazily imported types
         f"verdict: {verdict} (exit code {EXIT_CERTIFIED if res.certified else EXIT_NOT_CERTIFIED})",
         f"  scope: {theorem_scope(kind, certified=res.certified).describe()}",
     ]
+    if covers is not None:
+        lines.append(f"  covers: {covers}")
     if res.certified and region is not None:
         from .tune import region_line
 
@@ -291,7 +296,8 @@ def check_command(
             from .tune import problem_region
 
             region = problem_region(prob, gains, bounds)
-        typer.echo(render_headline(res, lin, stiffness, kind=kind, problem=problem, region=region))
+        covers = None if pb is None else coverage_text(pb.result)
+        typer.echo(render_headline(res, lin, stiffness, kind=kind, problem=problem, region=region, covers=covers))
         typer.echo("")
         typer.echo(render_check(res, per_unit_stiffness=stiffness is None))
         typer.echo("")
