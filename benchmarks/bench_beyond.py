@@ -32,9 +32,9 @@ import numpy as np
 import scipy.linalg
 from _row import Row, best_of
 
-from lyapforce import linear as L
-from lyapforce import polytopic as P
-from lyapforce import sampled as S
+from lyapforce.analysis import linear as L
+from lyapforce.analysis import polytopic as P
+from lyapforce.analysis import sampled as S
 from lyapforce.spec import Gains, PlantBounds
 
 BOUNDS = PlantBounds(lambda_max=5.0, phi=2.0, lambda_min=1.0, source="benchmark")
@@ -158,7 +158,7 @@ def _sampled_row() -> Row:
 
 
 def rows() -> list[Row]:
-    """Benchmark rows of :mod:`lyapforce.linear`, :mod:`~lyapforce.polytopic`, :mod:`~lyapforce.sampled`."""
+    """Benchmark rows of :mod:`lyapforce.analysis.linear`, :mod:`~lyapforce.analysis.polytopic`, :mod:`~lyapforce.analysis.sampled`."""
     return [
         *_sdp_rows("isotropic", 0.05),
         *_sdp_rows("aligned", 0.2),

@@ -14,7 +14,7 @@ Rows:
 * exact ∂B/∂x at one configuration (:meth:`Robot.dB_dx`) against the same central
   differences; ratio = finite differences / exact, the relative error in the note.
 * φ(x) = max over unit e of ‖Σ e_i ∂B/∂x_i‖ for all sample points, vectorised
-  (:func:`lyapforce.bounds.phi_unit`) against a per-point Python loop over the same
+  (:func:`lyapforce.plant.bounds.phi_unit`) against a per-point Python loop over the same
   directions and ascent; ratio = loop / vectorised.
 
 Each timing is the best of a few repetitions.
@@ -27,8 +27,8 @@ import types
 import numpy as np
 from _row import Row, best_of
 
-from lyapforce.bounds import DEFAULT_DIRECTIONS, _half_sphere, compute_bounds, phi_unit
-from lyapforce.robots import ur5
+from lyapforce.plant.bounds import DEFAULT_DIRECTIONS, _half_sphere, compute_bounds, phi_unit
+from lyapforce.plant.robots import ur5
 from lyapforce.spec import default_problem
 
 TARGET_WORST_S = 8.0

@@ -12,7 +12,7 @@ the same load; ratio = ours / peer, wall time):
   too (sampled eigenvalues and a Nelder–Mead refinement: it imports scipy.optimize); same
   target.
 * ``lyapforce derive --json`` answered from the derivation's results shipped with the
-  package (lyapforce/_derived.py): target <= 0.5 s.
+  package (lyapforce/derivation/_derived.py): target <= 0.5 s.
 * ``lyapforce derive --json`` without them: the package copied to a temporary folder without
   ``_derived.py``, so the sympy derivation runs in the process (what every process paid
   before the results were shipped): target <= 2 s.

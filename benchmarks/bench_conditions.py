@@ -1,4 +1,4 @@
-"""Throughput of :func:`lyapforce.conditions.check_many` (targets: >= 1e6 gain sets per second
+"""Throughput of :func:`lyapforce.analysis.conditions.check_many` (targets: >= 1e6 gain sets per second
 at 1e6 sets; >= 2e6 sets/s at 1e7 sets with peak working memory <= 300 MB).
 
 Rows:
@@ -13,7 +13,7 @@ Rows:
 
 - ``check_many`` on 1e6 random gain sets (point-mass bounds, with λ_m): the full verdict —
   window, ρ rule, slacks, closed-form eigenvalues of every certificate block, margins.
-  Best of 3. Peer: the scalar :func:`~lyapforce.conditions.check` in a Python loop (6×6
+  Best of 3. Peer: the scalar :func:`~lyapforce.analysis.conditions.check` in a Python loop (6×6
   ``eigvalsh`` certificate per set, 300 sets, scaled); ratio = peer time / ours per set.
   The verdicts are compared on the peer's sets.
 - the literal certificate in batch: ``numpy.linalg.eigvalsh`` on stacked 6×6 / 2×2 blocks for
@@ -33,7 +33,7 @@ import numpy as np
 from _row import Row
 
 from lyapforce import Gains, PlantBounds
-from lyapforce.conditions import check, check_many
+from lyapforce.analysis.conditions import check, check_many
 
 TARGET = 1e6
 BOUNDS = dict(lambda_max=6.0, phi=4.0, lambda_min=2.0)
@@ -51,7 +51,7 @@ def _sets(n: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
 _BIG = """
 import json, resource, sys, time, tracemalloc
 import numpy as np
-from lyapforce.conditions import check_many
+from lyapforce.analysis.conditions import check_many
 n, chunk, trace = int(sys.argv[1]), sys.argv[2], sys.argv[3] == "1"
 rng = np.random.default_rng(0)
 kp, kd = rng.uniform(100, 5000, n), rng.uniform(10, 500, n)

@@ -1,4 +1,4 @@
-"""Proven bounds (:func:`lyapforce.proof.proven_bounds`): time and gap on the UR5.
+"""Proven bounds (:func:`lyapforce.plant.proof.proven_bounds`): time and gap on the UR5.
 
 Rows:
 
@@ -37,9 +37,9 @@ import time
 import numpy as np
 from _row import Row
 
-from lyapforce.bounds import compute_bounds
-from lyapforce.proof import ProofBudgetError, proven_bounds
-from lyapforce.robots import ur5
+from lyapforce.plant.bounds import compute_bounds
+from lyapforce.plant.proof import ProofBudgetError, proven_bounds
+from lyapforce.plant.robots import ur5
 from lyapforce.spec import default_problem
 
 TOL = 0.05

@@ -6,7 +6,7 @@ Rows:
   a fresh process, wall time from start to exit with all three files written, median of
   :data:`REPEAT` runs, its CPU time (children included) in the note. Target <= 10 s. The
   caches a second run of an installation has are warm: numba's compiled kernels and the disk
-  cache of sampled bounds (:mod:`lyapforce._cache`, in a temporary folder filled by a first
+  cache of sampled bounds (:mod:`lyapforce.runtime.cache`, in a temporary folder filled by a first
   run). Peer: the same command with the bounds cache off (``LYAPFORCE_CACHE=off``, the
   search runs; ratio = ours / peer, a comparison of the project with itself);
 * the full main job on the built-in default (UR5 on a table) in a warm process: bounds,

@@ -3,7 +3,7 @@
 Rows:
 
 * the default UR5 run (5 s, T = 1 ms zero-order hold, RK4, contact at 1e4 N/m, law (16))
-  on the compiled core (:mod:`lyapforce._fastsim`, what ``simulate`` picks by default),
+  on the compiled core (:mod:`lyapforce.simulation.fastsim`, what ``simulate`` picks by default),
   target >= 100x real time, against three peers running the same law from the same state,
   each its own row with ratio = peer wall / compiled wall and the distance of its final
   position from the compiled run's in the note:
@@ -41,9 +41,9 @@ import numpy as np
 from _row import Row
 from scipy.integrate import solve_ivp
 
-from lyapforce import _fastsim
-from lyapforce.robots import load_robot
-from lyapforce.simulate import equilibrium, simulate
+from lyapforce.plant.robots import load_robot
+from lyapforce.simulation import fastsim as _fastsim
+from lyapforce.simulation.simulate import equilibrium, simulate
 from lyapforce.spec import Gains, default_problem
 
 #: Gains certified for the UR5 default (checked in tests/test_simulate.py).
@@ -74,7 +74,7 @@ def _best(fn, repeat: int = 3) -> tuple[float, object]:
 
 
 def _peer(problem, robot, q0: np.ndarray) -> tuple[float, np.ndarray]:
-    """The continuous closed loop through solve_ivp (independent of lyapforce.simulate)."""
+    """The continuous closed loop through solve_ivp (independent of lyapforce.simulation.simulate)."""
     env, g = problem.environment, GAINS
     n, x0, k = env.n, env.x0, env.stiffness
     f_d = problem.task.force * n
@@ -225,7 +225,7 @@ def _compile_times() -> tuple[float, float]:
     import tempfile
     from pathlib import Path
 
-    code = "from lyapforce import _fastsim; print(_fastsim.warm_up())"
+    code = "from lyapforce.simulation import fastsim; print(fastsim.warm_up())"
     root = str(Path(__file__).resolve().parent.parent)
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache,
@@ -250,7 +250,7 @@ _LAST_CAMPAIGN: list = [None]
 def _campaign_rate(problem, workers: int, runs: int) -> float:
     from dask.distributed import LocalCluster
 
-    from lyapforce.campaign import run_campaign
+    from lyapforce.simulation.campaign import run_campaign
 
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                       dashboard_address=":0", silence_logs=50) as cluster:
@@ -351,7 +351,7 @@ def rows() -> list[Row]:
               f"|x_end - x_inf| = {np.linalg.norm(res_c.x[-1] - x_inf):.1e} m"),
     ))
 
-    from lyapforce.campaign import run_campaign
+    from lyapforce.simulation.campaign import run_campaign
 
     runs = 30
     run_campaign(problem, GAINS, runs=2, workers=2, duration=0.1, show_progress=False)

@@ -1,13 +1,13 @@
-"""Speed of the symbolic rebuild (:mod:`lyapforce.symbolic`).
+"""Speed of the symbolic rebuild (:mod:`lyapforce.derivation.symbolic`).
 
 Rows:
 
-* cold ``derive()``: a fresh ``python`` process imports lyapforce.symbolic and runs the whole
+* cold ``derive()``: a fresh ``python`` process imports lyapforce.derivation.symbolic and runs the whole
   derivation (every proof of (12)-(43)); wall time of the process from start to finish,
   best of 3, target < 2 s. The note splits it: ``import lyapforce`` (the package's eager
   imports), importing the symbolic module (sympy), and the derivation itself with its CPU
   time (the machine is shared: CPU time is the less load-dependent figure).
-* ``numeric_forms()`` load after ``derive()``: the shipped results (lyapforce/_derived.py,
+* ``numeric_forms()`` load after ``derive()``: the shipped results (lyapforce/derivation/_derived.py,
   checked against the derivation's source) or, when they are stale, the lambdified forms.
 * conditions (41)-(43) on 100 000 gain points: the lambdified numpy forms against sympy's
   ``.subs``/``evalf`` on the derived relations, point by point (the peer: what one would do
@@ -31,7 +31,7 @@ import json, time
 t0 = time.perf_counter(); c0 = time.process_time()
 import lyapforce
 ta = time.perf_counter()
-from lyapforce.symbolic import derive
+from lyapforce.derivation.symbolic import derive
 t1 = time.perf_counter(); c1 = time.process_time()
 d = derive()
 t2 = time.perf_counter()
@@ -70,13 +70,14 @@ def rows() -> list[Row]:
         f"{info.get('import', float('nan')):.2f} s, process CPU {info.get('cpu', float('nan')):.2f} s; proofs hold: {info.get('ok')}",
     ))
 
-    from lyapforce.symbolic import SYMBOLS, derive, numeric_forms
+    from lyapforce.derivation.results import numeric_forms
+    from lyapforce.derivation.symbolic import SYMBOLS, derive
 
     d = derive()
     t0 = time.perf_counter()
     nf = numeric_forms()
     out.append(Row("numeric_forms() load", time.perf_counter() - t0, "s",
-                   note=f"after derive(); source: {nf.source} (lyapforce/_derived.py unless stale)"))
+                   note=f"after derive(); source: {nf.source} (lyapforce/derivation/_derived.py unless stale)"))
 
     rng = np.random.default_rng(0)
     n = 100_000

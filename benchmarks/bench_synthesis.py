@@ -1,4 +1,4 @@
-"""Speed of the gain design (:func:`lyapforce.synthesis.tune`): warm and cold, against SCS.
+"""Speed of the gain design (:func:`lyapforce.gains.synthesis.tune`): warm and cold, against SCS.
 
 Rows (each says whether its peer is another solver or the project itself, "self"):
 
@@ -32,7 +32,7 @@ from pathlib import Path
 from _row import Row
 
 from lyapforce import SolverInaccurateWarning, load_problem
-from lyapforce import synthesis as syn
+from lyapforce.gains import synthesis as syn
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "point_mass.toml"
 TARGET_S = 0.050
@@ -41,7 +41,7 @@ _COLD = """
 import json, time
 t0 = time.perf_counter()
 from lyapforce import load_problem
-from lyapforce import synthesis as syn
+from lyapforce.gains import synthesis as syn
 p = load_problem({path!r})
 r = syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design, backend={backend!r})
 print(json.dumps({{"wall": time.perf_counter() - t0, "w": r.force_rate_max}}))
@@ -69,7 +69,7 @@ def _cold(backend: str) -> float:
 
 
 def rows() -> list[Row]:
-    from lyapforce.bounds import plant_bounds_for
+    from lyapforce.plant.bounds import plant_bounds_for
     from lyapforce.spec import default_problem
 
     pm = load_problem(EXAMPLE)

@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-# Every row measures the work itself: the disk cache of sampled bounds (lyapforce._cache) would
+# Every row measures the work itself: the disk cache of sampled bounds (lyapforce.runtime.cache) would
 # answer a repeated search from the user's cache folder. The rows that measure the cache set it
 # themselves (bench_report's `tune --report` row).
 os.environ["LYAPFORCE_CACHE"] = "off"

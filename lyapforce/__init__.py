@@ -17,7 +17,7 @@ from typing import Any
 
 __version__ = "0.1.0"
 
-from .errors import (  # noqa: E402 - cheap, always loaded
+from lyapforce.errors import (  # noqa: E402 - cheap, always loaded
     CertificateError,
     InfeasibleError,
     LyapforceError,
@@ -33,7 +33,7 @@ from .errors import (  # noqa: E402 - cheap, always loaded
     SpecError,
     WorkLimitError,
 )
-from .spec import (  # noqa: E402
+from lyapforce.spec import (  # noqa: E402
     DesignSpec,
     Environment,
     GainLimits,
@@ -54,22 +54,22 @@ from .spec import (  # noqa: E402
 _LAZY: dict[str, tuple[str, ...]] = {
     "errors": ('CertificateError', 'InfeasibleError', 'LyapforceError', 'RobotModelError', 'SimulationError', 'SingularWorkspaceError', 'SolverError', 'SolverInaccurateWarning', 'SpecError', 'ProofError', 'ProofBudgetError', 'ProofCoverageError', 'ProofSingularError',),
     "spec": ('DesignSpec', 'Environment', 'GainLimits', 'Gains', 'PlantBounds', 'Problem', 'Range', 'RobotSpec', 'SimulationSpec', 'Task', 'Workspace', 'default_problem', 'load_problem', 'problem_from_dict',),
-    "symbolic": ('derive', 'Derivation', 'EquationCheck',),
-    "_forms": ('numeric_forms',),  # the shipped derivation results: no sympy import
-    "closedloop": ('StiffnessRange', 'InertiaRange', 'stiffness_range', 'inertia_range', 'assumed_lambda_min', 'closed_loop_matrix', 'lyapunov_matrix', 'rho_window', 'equilibrium',),
-    "conditions": ('CheckResult', 'check', 'check_many', 'linearized_decay_rate', 'verify_certificate',),
-    "synthesis": ('RepairResult', 'TuneResult', 'repair', 'tune',),
-    "robots": ('OperationalState', 'PointRobot', 'Robot', 'load_robot',),
-    "bounds": ('BoundsResult', 'compute_bounds', 'plant_bounds_for',),
-    "proof": ('ProvenBounds', 'proven_bounds',),
-    "simulate": ('GainChoice', 'SensorModel', 'SimulationMetrics', 'SimulationResult', 'choose_gains',),
-    "campaign": ('CampaignResult', 'Uncertainty', 'run_campaign',),
-    "linear": ('LinearizedVerdict', 'RegionComparison', 'linearized_verdict', 'region_comparison',),
-    "polytopic": ('PolytopicCertificate', 'max_decay_rate', 'polytopic_certificate',),
-    "attraction": ('RegionOfAttraction', 'region_of_attraction',),
-    "sampled": ('SampledVerdict', 'SamplePeriodConstraint', 'max_sample_period', 'sampled_verdict',),
+    "derivation.symbolic": ('derive', 'Derivation', 'EquationCheck',),
+    "derivation.results": ('numeric_forms',),  # the shipped derivation results: no sympy import
+    "analysis.closedloop": ('StiffnessRange', 'InertiaRange', 'stiffness_range', 'inertia_range', 'assumed_lambda_min', 'closed_loop_matrix', 'lyapunov_matrix', 'rho_window', 'equilibrium',),
+    "analysis.conditions": ('CheckResult', 'check', 'check_many', 'linearized_decay_rate', 'verify_certificate',),
+    "gains.synthesis": ('RepairResult', 'TuneResult', 'repair', 'tune',),
+    "plant.robots": ('OperationalState', 'PointRobot', 'Robot', 'load_robot',),
+    "plant.bounds": ('BoundsResult', 'compute_bounds', 'plant_bounds_for',),
+    "plant.proof": ('ProvenBounds', 'proven_bounds',),
+    "simulation.simulate": ('SensorModel', 'SimulationMetrics', 'SimulationResult',),
+    "simulation.campaign": ('CampaignResult', 'Uncertainty', 'run_campaign',),
+    "analysis.linear": ('LinearizedVerdict', 'RegionComparison', 'linearized_verdict', 'region_comparison',),
+    "analysis.polytopic": ('PolytopicCertificate', 'max_decay_rate', 'polytopic_certificate',),
+    "analysis.attraction": ('RegionOfAttraction', 'region_of_attraction',),
+    "analysis.sampled": ('SampledVerdict', 'SamplePeriodConstraint', 'max_sample_period', 'sampled_verdict',),
     "status": ('BoundsKind', 'GainSource', 'SamplePeriodStatus', 'Verdict',),
-    "workflow": ('Design', 'ProblemBounds', 'design', 'problem_bounds',),
+    "gains.workflow": ('Design', 'ProblemBounds', 'design', 'problem_bounds', 'GainChoice', 'choose_gains',),
     "job": ('JobResult', 'run_job',),
     "report": ('write_reports',),
 }
@@ -145,14 +145,14 @@ __all__ = [
     "GainSource",
     "SamplePeriodStatus",
     "Verdict",
-    # simulation and campaigns (the function lyapforce.simulate.simulate is not re-exported:
+    # simulation and campaigns (the function lyapforce.simulation.simulate.simulate is not re-exported:
     # its name is the module's)
     "SimulationResult",
     "SimulationMetrics",
     "SensorModel",
     "GainChoice",
     "choose_gains",
-    "equilibrium",  # from lyapforce.closedloop (also importable from lyapforce.simulate)
+    "equilibrium",  # from lyapforce.analysis.closedloop (also importable from lyapforce.simulation.simulate)
     "run_campaign",
     "CampaignResult",
     "Uncertainty",

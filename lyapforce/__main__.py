@@ -1,5 +1,5 @@
 """``python -m lyapforce`` runs the command-line interface."""
 
-from .cli import main
+from lyapforce.cli import main
 
 main()

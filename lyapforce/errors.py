@@ -110,11 +110,11 @@ class BoundsCoverageWarning(UserWarning):
 
 class WorkLimitError(SpecError):
     """Requested work (steps, runs, memory) exceeds a stated cap; the message gives the
-    estimate and the flag that overrides the cap (:mod:`lyapforce.limits`)."""
+    estimate and the flag that overrides the cap (:mod:`lyapforce.runtime.limits`)."""
 
 
 class ProofError(LyapforceError):
-    """The plant bounds could not be proved as asked (:func:`lyapforce.proof.proven_bounds`).
+    """The plant bounds could not be proved as asked (:func:`lyapforce.plant.proof.proven_bounds`).
 
     Parameters
     ----------

@@ -8,37 +8,37 @@ synthesis / robots → bounds → simulate). :mod:`lyapforce.report` only render
 Stages of :func:`run_job`:
 
 1. **bounds** — λ_m, λ_M and Φ of eqs. (28) and (37) from the robot model over the
-   workspace, or the raw ``[bounds]`` table (:func:`lyapforce.workflow.problem_bounds`).
+   workspace, or the raw ``[bounds]`` table (:func:`lyapforce.gains.workflow.problem_bounds`).
 2. **derivation** — the symbolic rebuild of the proof and its errata table
-   (:func:`lyapforce.symbolic.derive`).
-3. **design** — the gains from the one workflow (:func:`lyapforce.workflow.design`, as
+   (:func:`lyapforce.derivation.symbolic.derive`).
+3. **design** — the gains from the one workflow (:func:`lyapforce.gains.workflow.design`, as
    ``lyapforce tune``): tuned with the controller's period T as a constraint unless the
    problem fixes ``[gains]``; their check: ρ window, conditions (41)–(43), margins.
 4. **certificate** — the eigenvalues of the blocks of P (40) at the worst-case B and of
    the −V̇ bound (38); the numpy re-check is what decides "certified".
 5. **simulations** — the paper's law (16) against full compensation (9)+(11) in the
    contact scenario, the unplanned-contact scenario, and a small campaign over sampled
-   uncertainty (:mod:`lyapforce.simulate`).
+   uncertainty (:mod:`lyapforce.simulation.simulate`).
 6. **region** — the certified region in the (k_P, k_D) plane at the chosen k_F, k_I.
 7. **beyond** — beyond the paper: the exact (Routh–Hurwitz) stable share of that
    grid that (41)–(43) certify and the linearised verdict of the chosen gains
-   (:mod:`lyapforce.linear`); the polytopic Lyapunov SDP and its decay rate
-   (:mod:`lyapforce.polytopic`); the guaranteed region of attraction
-   (:mod:`lyapforce.attraction`); the largest sample period (:mod:`lyapforce.sampled`).
+   (:mod:`lyapforce.analysis.linear`); the polytopic Lyapunov SDP and its decay rate
+   (:mod:`lyapforce.analysis.polytopic`); the guaranteed region of attraction
+   (:mod:`lyapforce.analysis.attraction`); the largest sample period (:mod:`lyapforce.analysis.sampled`).
 8. **envelope** — which surfaces the gains can touch and how fast they can approach them
-   (:func:`lyapforce.envelope.envelope`): the largest stiffness of the linearised continuous
+   (:func:`lyapforce.gains.envelope.envelope`): the largest stiffness of the linearised continuous
    and digital loops and the largest bounce-free approach speed, confirmed by nonlinear
    point-mass simulations either side of it (not in quick mode).
 
 A :class:`JobResult` holds the library's own result objects — the workflow's
-:class:`~lyapforce.workflow.Design` (bounds, gains, :class:`~lyapforce.conditions.CheckResult`
-and its certificate), each simulation's :class:`~lyapforce.simulate.SimulationSummary`, the
-:class:`~lyapforce.campaign.CampaignResult`, the beyond-the-paper results of
-:mod:`lyapforce.linear`, :mod:`lyapforce.polytopic`, :mod:`lyapforce.attraction` and
-:mod:`lyapforce.sampled` — plus down-sampled traces (:class:`lyapforce.plots.Trace`) and the
+:class:`~lyapforce.gains.workflow.Design` (bounds, gains, :class:`~lyapforce.analysis.conditions.CheckResult`
+and its certificate), each simulation's :class:`~lyapforce.simulation.simulate.SimulationSummary`, the
+:class:`~lyapforce.simulation.campaign.CampaignResult`, the beyond-the-paper results of
+:mod:`lyapforce.analysis.linear`, :mod:`lyapforce.analysis.polytopic`, :mod:`lyapforce.analysis.attraction` and
+:mod:`lyapforce.analysis.sampled` — plus down-sampled traces (:class:`lyapforce.simulation.traces.Trace`) and the
 region grid. The verdict (:attr:`JobResult.scope`), each run and each beyond-the-paper result
 carry a :class:`~lyapforce.status.Scope` saying what they cover. It serialises with
-:func:`lyapforce.spec.to_dict`; :func:`job_document` is the ``report.json`` document. The
+:func:`lyapforce.spec.to_dict`; :func:`lyapforce.export.report_json.job_document` is the ``report.json`` document. The
 report's wording lives in :mod:`lyapforce.report.wording`.
 """
 
@@ -52,44 +52,46 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from importlib import metadata
-from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
-from . import __version__
-from ._progress import progress_bar
-from .attraction import RegionOfAttraction, region_of_attraction
-from .bounds import BoundsResult
-from .bounds import simulation_branch as branch_simulated
-from .campaign import CampaignResult, CampaignSummary, Uncertainty, run_campaign
-from .conditions import (
+from lyapforce import __version__
+from lyapforce.analysis.attraction import RegionOfAttraction, region_of_attraction
+from lyapforce.analysis.conditions import (
     CheckResult,
-    ConditionResult,
     DecayRate,
-    Margins,
     certificate_failures,
     certified_region_grid,
     linearized_decay_rate,
 )
-from .envelope import (
-    CONTINUOUS_APPROACH_PERIOD,
-    ApproachCheck,
-    ApproachLimit,
-    Envelope,
-    EnvelopeStatus,
-    SampledStiffnessLimit,
+from lyapforce.analysis.linear import (
+    LinearizedVerdict,
+    RegionComparison,
+    linearized_verdict,
+    region_comparison,
 )
-from .envelope import envelope as envelope_of
-from .errors import LyapforceError, SpecError
-from .linear import LinearizedVerdict, RegionComparison, linearized_verdict, region_comparison
-from .plots import Trace, trace_of
-from .polytopic import PolytopicCertificate, max_decay_rate
-from .robots import load_robot
-from .sampled import SamplePeriodLimit, max_sample_period
-from .simulate import SimulationMetrics, SimulationSummary, simulate, simulation_problem
-from .spec import Gains, PlantBounds, Problem, Workspace, to_dict
-from .status import (
+from lyapforce.analysis.polytopic import PolytopicCertificate, max_decay_rate
+from lyapforce.analysis.sampled import SamplePeriodLimit, max_sample_period
+from lyapforce.errors import LyapforceError, SpecError
+from lyapforce.gains.envelope import Envelope
+from lyapforce.gains.envelope import envelope as envelope_of
+from lyapforce.gains.workflow import Design, ProblemBounds, problem_bounds
+from lyapforce.gains.workflow import design as design_gains
+from lyapforce.plant.bounds import simulation_branch as branch_simulated
+from lyapforce.plant.robots import load_robot
+from lyapforce.runtime.progress import progress_bar
+from lyapforce.simulation.approach import CONTINUOUS_APPROACH_PERIOD
+from lyapforce.simulation.campaign import CampaignResult, Uncertainty, run_campaign
+from lyapforce.simulation.simulate import (
+    SimulationMetrics,
+    SimulationSummary,
+    simulate,
+    simulation_problem,
+)
+from lyapforce.simulation.traces import Trace, trace_of
+from lyapforce.spec import Gains, PlantBounds, Problem, Workspace
+from lyapforce.status import (
     ENVELOPE_ISOTROPIC,
     LINEAR_EXACT_ISOTROPIC,
     LINEAR_SEARCH_ANY_SPD,
@@ -98,17 +100,14 @@ from .status import (
     SAMPLED_DATA_ISOTROPIC,
     SIMULATED,
     BoundsKind,
-    GainSource,
+    EnvelopeStatus,
     Scope,
     TimeModel,
-    Verdict,
     theorem_scope,
 )
-from .workflow import Design, ProblemBounds, problem_bounds
-from .workflow import design as design_gains
 
-if TYPE_CHECKING:  # sympy's import is slow; the job imports lyapforce.symbolic when it derives
-    from .symbolic import EquationCheck
+if TYPE_CHECKING:  # sympy's import is slow; the job imports lyapforce.derivation.symbolic when it derives
+    from lyapforce.derivation.symbolic import EquationCheck
 
 T = TypeVar("T")
 
@@ -124,10 +123,6 @@ __all__ = [
     "run_job",
     "collect_versions",
     "default_command",
-    "job_document",
-    "job_document_schema",
-    "write_document_schema",
-    "SCHEMA_PATH",
     "envelope_scope_text",
     "simulation_scope",
 ]
@@ -148,7 +143,7 @@ class DerivationSummary:
     rho_window : tuple of (str, str, str)
         ``(side, eq, LaTeX)`` of each bound of the ρ window (``side`` is ``"lower"``/``"upper"``).
     equations : tuple of EquationCheck
-        The errata table (:class:`lyapforce.symbolic.EquationCheck`, as derived).
+        The errata table (:class:`lyapforce.derivation.symbolic.EquationCheck`, as derived).
     """
 
     conditions: tuple[tuple[str, str], ...]
@@ -163,9 +158,9 @@ class Run:
     Parameters
     ----------
     summary : SimulationSummary
-        :class:`lyapforce.simulate.SimulationSummary` (settings and metrics, peak force included).
+        :class:`lyapforce.simulation.simulate.SimulationSummary` (settings and metrics, peak force included).
     trace : Trace
-        Its time series, down-sampled (:func:`lyapforce.plots.trace_of`).
+        Its time series, down-sampled (:func:`lyapforce.simulation.traces.trace_of`).
     scope : Scope
         What a simulation shows (:data:`lyapforce.status.SIMULATED`): particular runs, not a proof.
     """
@@ -186,7 +181,7 @@ class Run:
 
     @property
     def metrics(self) -> SimulationMetrics:
-        """The run's :class:`~lyapforce.simulate.SimulationMetrics`."""
+        """The run's :class:`~lyapforce.simulation.simulate.SimulationMetrics`."""
         return self.summary.metrics
 
     @property
@@ -245,13 +240,13 @@ class Beyond:
     ----------
     comparison : RegionComparison
         Exact (Routh–Hurwitz) against certified on the region's grid
-        (:func:`lyapforce.linear.region_comparison`).
+        (:func:`lyapforce.analysis.linear.region_comparison`).
     linearized : LinearizedVerdict
-        Eigenvalue verdict of the chosen gains over the ranges (:func:`lyapforce.linear.linearized_verdict`).
+        Eigenvalue verdict of the chosen gains over the ranges (:func:`lyapforce.analysis.linear.linearized_verdict`).
     polytopic : PolytopicCertificate, optional
-        The polytopic Lyapunov SDP at its largest decay rate (:func:`lyapforce.polytopic.max_decay_rate`).
+        The polytopic Lyapunov SDP at its largest decay rate (:func:`lyapforce.analysis.polytopic.max_decay_rate`).
     attraction : RegionOfAttraction, optional
-        Guaranteed initial conditions (:func:`lyapforce.attraction.region_of_attraction`).
+        Guaranteed initial conditions (:func:`lyapforce.analysis.attraction.region_of_attraction`).
     e_max : float
         Radius of the error ball ``‖e‖ <= e_max`` over which Φ (28) holds, m.
     e_max_assumed : bool
@@ -259,7 +254,7 @@ class Beyond:
     sample_period : float
         The controller's period T, s (0: continuous).
     period_limit, period_limit_delay : SamplePeriodLimit, optional
-        Largest stable T without and with a one-sample delay (:func:`lyapforce.sampled.max_sample_period`).
+        Largest stable T without and with a one-sample delay (:func:`lyapforce.analysis.sampled.max_sample_period`).
     polytopic_region : str
         What was done about the SDP-certified gain region.
     notes : tuple of str
@@ -307,12 +302,12 @@ class JobResult:
     versions : tuple of (str, str)
         Versions of lyapforce and of its solvers and libraries.
     design : Design
-        Stages 1 and 3: the workflow's bounds, gains and check (:class:`lyapforce.workflow.Design`).
+        Stages 1 and 3: the workflow's bounds, gains and check (:class:`lyapforce.gains.workflow.Design`).
     derivation : DerivationSummary
         Stage 2.
     decay_rate : DecayRate
         Worst-case decay rate of the linearised loop over sampled B and k (the tune's, or
-        :func:`lyapforce.conditions.linearized_decay_rate` for given gains).
+        :func:`lyapforce.analysis.conditions.linearized_decay_rate` for given gains).
     force_rate : float
         ω = k_I/(1 + k_F), 1/s: the speed of the force loop in stiff contact.
     certificate_failures : tuple of str
@@ -320,13 +315,13 @@ class JobResult:
     runs : tuple of Run
         Stage 5: single simulations.
     campaign : CampaignResult, optional
-        Stage 5: the campaign (:class:`lyapforce.campaign.CampaignResult`).
+        Stage 5: the campaign (:class:`lyapforce.simulation.campaign.CampaignResult`).
     region : RegionGrid, optional
         Stage 6.
     beyond : Beyond, optional
         Stage 7: beyond the paper.
     envelope : Envelope, optional
-        Stage 8: the envelope of the gains (:class:`lyapforce.envelope.Envelope`); None when it
+        Stage 8: the envelope of the gains (:class:`lyapforce.gains.envelope.Envelope`); None when it
         could not be computed (``notes`` says why).
     timings : tuple of (str, float)
         Wall time of each stage, s (the bounds and design stages of a design handed in to
@@ -340,7 +335,7 @@ class JobResult:
         The stages that ran at the same time, and their wall time together.
     simulation_branch : str, optional
         The IK branch the simulations and the campaign start on
-        (:func:`lyapforce.bounds.simulation_branch`: the workspace's named branch, or for
+        (:func:`lyapforce.plant.bounds.simulation_branch`: the workspace's named branch, or for
         ``"worst"`` the branch of the largest λ_M); None when no simulation ran.
     """
 
@@ -379,7 +374,7 @@ class JobResult:
 
     @property
     def bounds(self) -> ProblemBounds:
-        """The plant bounds and how they were obtained (:class:`lyapforce.workflow.ProblemBounds`)."""
+        """The plant bounds and how they were obtained (:class:`lyapforce.gains.workflow.ProblemBounds`)."""
         return self.design.bounds
 
     @property
@@ -400,8 +395,8 @@ class JobResult:
     @property
     def envelope_scope(self) -> Scope:
         """What the envelope covers: :data:`lyapforce.status.ENVELOPE_ISOTROPIC`, continuous when T = 0
-        (:attr:`lyapforce.envelope.Envelope.scope` when the job has an envelope)."""
-        from .envelope import envelope_scope
+        (:attr:`lyapforce.gains.envelope.Envelope.scope` when the job has an envelope)."""
+        from lyapforce.gains.envelope import envelope_scope
 
         return envelope_scope(self.problem.simulation.sample_period if self.envelope is None
                               else self.envelope.sample_period)
@@ -540,7 +535,7 @@ def default_command(source: str | None) -> str:
 
 # --------------------------------------------------------------------------- stages
 def _bounds_stage(problem: Problem, notes: list[str], given: ProblemBounds | None = None) -> ProblemBounds:
-    """Stage 1: plant bounds (28), (37) from the workflow (:func:`lyapforce.workflow.problem_bounds`)."""
+    """Stage 1: plant bounds (28), (37) from the workflow (:func:`lyapforce.gains.workflow.problem_bounds`)."""
     bounds = given if given is not None else problem_bounds(problem, show_progress=False)
     notes.extend(f"bounds: {n}" for n in bounds.result.notes)
     return bounds
@@ -549,10 +544,10 @@ def _bounds_stage(problem: Problem, notes: list[str], given: ProblemBounds | Non
 def _derivation_stage() -> DerivationSummary:
     """Stage 2: the derived conditions (41)-(43), the ρ window and the errata table.
 
-    From the derivation's results (:func:`lyapforce._forms.derivation_report`: shipped with
+    From the derivation's results (:func:`lyapforce.derivation.results.derivation_report`: shipped with
     the package, or derived in this process when they do not match the derivation's source).
     """
-    from ._forms import derivation_report
+    from lyapforce.derivation.results import derivation_report
 
     report = derivation_report()
     doc, tex = report["document"], report["latex"]
@@ -561,7 +556,9 @@ def _derivation_stage() -> DerivationSummary:
     for side in ("lower", "upper"):
         for eq, latex in sorted(tex[f"rho_{side}"].items()):
             window.append((side, str(eq), latex))
-    from .symbolic import EquationCheck  # a plain record; the derivation itself does not run
+    from lyapforce.derivation.symbolic import (
+        EquationCheck,  # a plain record; the derivation itself does not run
+    )
 
     rows = tuple(
         EquationCheck(
@@ -582,7 +579,7 @@ def _derivation_stage() -> DerivationSummary:
 def _design_stage(
     problem: Problem, bounds: ProblemBounds, notes: list[str], designed: Design | None = None
 ) -> Design:
-    """Stage 3: the gains from the workflow (:func:`lyapforce.workflow.design`).
+    """Stage 3: the gains from the workflow (:func:`lyapforce.gains.workflow.design`).
 
     ``designed`` is a design already made for this problem and these bounds (``lyapforce
     tune --report``); it is used instead of designing again.
@@ -608,7 +605,7 @@ def _decay_rate(problem: Problem, d: Design) -> DecayRate:
 
 
 def _simulation_problem(problem: Problem, notes: list[str]) -> Problem:
-    """The problem the simulations run on (:func:`lyapforce.simulate.simulation_problem`)."""
+    """The problem the simulations run on (:func:`lyapforce.simulation.simulate.simulation_problem`)."""
     sim, note = simulation_problem(problem)
     if note:
         notes.append(note)
@@ -636,7 +633,7 @@ def simulation_scope(sample_period: float) -> Scope:
 
 
 def _campaign_stage(problem: Problem, gains: Gains, rho: float | None, settings: JobSettings) -> CampaignResult | None:
-    """Stage 5b: a small campaign over sampled uncertainty (:func:`lyapforce.campaign.run_campaign`)."""
+    """Stage 5b: a small campaign over sampled uncertainty (:func:`lyapforce.simulation.campaign.run_campaign`)."""
     if settings.campaign_runs <= 0:
         return None
     return run_campaign(
@@ -684,7 +681,7 @@ def _region_stage(problem: Problem, pb: PlantBounds, gains: Gains, settings: Job
 
 #: Why the job does not map the SDP-certified gain region (measured on the point-mass example).
 POLYTOPIC_REGION_SKIPPED = (
-    "not computed by the job: lyapforce.polytopic.polytopic_region solves one SDP per stable grid "
+    "not computed by the job: lyapforce.analysis.polytopic.polytopic_region solves one SDP per stable grid "
     "point (0.1–0.2 s each: 5–7 s for a 9 × 9 grid of the point-mass example, 1.7 s for 5 × 5), "
     "far beyond the job's time budget. Notebook 04 maps it."
 )
@@ -707,12 +704,12 @@ def _beyond_stage(
     """Stage 7: beyond the paper, each part from its finished module.
 
     1. exact against certified on the region's (k_P, k_D) grid
-       (:func:`lyapforce.linear.region_comparison`) and the linearised verdict of the gains;
-    2. the polytopic Lyapunov SDP's largest decay rate (:func:`lyapforce.polytopic.max_decay_rate`);
-    3. the region of attraction (:func:`lyapforce.attraction.region_of_attraction`), the force
+       (:func:`lyapforce.analysis.linear.region_comparison`) and the linearised verdict of the gains;
+    2. the polytopic Lyapunov SDP's largest decay rate (:func:`lyapforce.analysis.polytopic.max_decay_rate`);
+    3. the region of attraction (:func:`lyapforce.analysis.attraction.region_of_attraction`), the force
        integral of (16) starting at zero;
     4. the largest sample period without and with a one-sample delay
-       (:func:`lyapforce.sampled.max_sample_period`).
+       (:func:`lyapforce.analysis.sampled.max_sample_period`).
     """
     env = problem.environment
     notes: list[str] = []
@@ -766,7 +763,7 @@ def _beyond_stage(
 
 
 def _envelope_stage(problem: Problem, made: Design, settings: JobSettings, notes: list[str]) -> Envelope | None:
-    """Stage 8: the envelope of the gains (:func:`lyapforce.envelope.envelope`).
+    """Stage 8: the envelope of the gains (:func:`lyapforce.gains.envelope.envelope`).
 
     The approach is followed for the job's simulated time after each impact
     (``settings.duration``, else the problem's ``simulation.duration``); the nonlinear
@@ -857,7 +854,7 @@ SIDE_BY_SIDE = ("simulations", "beyond", "envelope")
 
 @dataclass(frozen=True)
 class SideBySide:
-    """Stages of the job that ran at the same time, in forked processes (:mod:`lyapforce._forkmap`).
+    """Stages of the job that ran at the same time, in forked processes (:mod:`lyapforce.runtime.forkmap`).
 
     Attributes
     ----------
@@ -887,8 +884,8 @@ def _side_by_side(
     with its own notes and timer; the results come back in a fixed order, so the job is the
     same whether they ran side by side or one after another.
     """
-    from . import _fastsim
-    from ._forkmap import fork_map, fork_workers
+    from lyapforce.runtime.forkmap import fork_map, fork_workers
+    from lyapforce.simulation import fastsim as _fastsim
 
     _fastsim.prepare(0)  # loaded here when cached on disk, so that the workers inherit it
     tasks: list[tuple[str, Callable[[list[str]], Any]]] = [
@@ -962,7 +959,7 @@ def run_job(
         The command that reproduces the report; default a ``lyapforce report`` line.
     designed : Design, optional
         The bounds and gains already obtained for ``problem`` by the workflow
-        (:func:`lyapforce.workflow.design`, as ``lyapforce tune --report`` does); default:
+        (:func:`lyapforce.gains.workflow.design`, as ``lyapforce tune --report`` does); default:
         obtained here by the same workflow, so the job's gains are those ``lyapforce tune``
         prints.
     designed_seconds : tuple of (float, float), optional
@@ -1009,7 +1006,7 @@ def run_job(
         made = _timed(timings, "design", lambda: _design_stage(problem, pbounds, notes, designed))
         decay = _decay_rate(problem, made)
         bar.advance()
-        # Stage 4: the certificate's own re-check (lyapforce.conditions) decides "certified".
+        # Stage 4: the certificate's own re-check (lyapforce.analysis.conditions) decides "certified".
         bar.stage("main job: certificate re-check")
         failures = _timed(timings, "certificate", lambda: tuple(certificate_failures(made.check.certificate)))
         bar.advance()
@@ -1071,312 +1068,3 @@ def run_job(
     )
 
 
-# --------------------------------------------------------------------------- machine-readable result
-#: Version of the ``report.json`` layout (:func:`job_document`); bumped when a key changes meaning.
-DOCUMENT_VERSION = "1"
-
-
-def _scope_doc(scope: Scope | None) -> dict[str, Any] | None:
-    return None if scope is None else scope.document()
-
-
-def job_document(job: JobResult) -> dict[str, Any]:
-    """The machine-readable job result written as ``report.json`` (schema: :func:`job_document_schema`).
-
-    Keys: ``schema_version``, ``problem`` (the problem as loaded), ``source``, ``command``,
-    ``created``, ``quick``, ``bounds`` (:class:`lyapforce.bounds.BoundsResult`: λ_m, λ_M, Φ in
-    kg, kind, where each extreme occurs, and IK ``branches`` when the bounds have them),
-    ``gains``, ``gain_source``, ``rho`` and ``rho_interval`` (1/s), ``verdict`` (``certified``,
-    ``verdict``, ``scope`` — the theorem's), ``conditions``, ``margins``, ``certificate``,
-    ``simulations`` (per run: scenario, controller, converged, lost_contact, the simulation's
-    ``metrics`` including ``peak_force`` in N, ``scope``, the IK ``branch`` it ran on),
-    ``campaign`` (the campaign's summary, ``peak_force``, ``scope``, ``branch``; null when none ran), ``linearised`` (each beyond-the-paper
-    result with its ``scope``), ``region_of_attraction`` (with its scope), ``envelope`` (the
-    three numbers ``k_max_continuous``, ``k_max_sampled`` in N/m and ``approach_speed_max`` in
-    m/s, the summary line, the details and the nonlinear checks, with its ``scope``; null when
-    it could not be computed), ``versions``, ``notes``.
-
-    Parameters
-    ----------
-    job : JobResult
-        The computed job.
-
-    Returns
-    -------
-    dict
-        JSON-ready (``json.dumps(..., allow_nan=False)`` works).
-    """
-    d, b, c = job.design, job.beyond, job.campaign
-    chk = d.check
-    sims = [
-        {
-            "scenario": r.scenario,
-            "controller": r.controller,
-            "converged": r.converged,
-            "lost_contact": r.lost_contact,
-            "metrics": to_dict(r.metrics),
-            "scope": _scope_doc(r.scope),
-            "branch": job.simulation_branch,
-        }
-        for r in job.runs
-    ]
-    campaign = None
-    if c is not None:
-        campaign = {
-            "summary": to_dict(c.summary),
-            "peak_force": job.campaign_peak_force,
-            "scope": _scope_doc(simulation_scope(c.sample_period)),
-            "branch": job.simulation_branch,
-        }
-    linearised = roa = None
-    if b is not None:
-        rc, pc = b.comparison, b.polytopic
-        linearised = {
-            "exact_region": {
-                "grid_points": len(rc.kp) * len(rc.kd), "stable_count": rc.stable_count,
-                "certified_count": rc.certified_count, "certified_share": rc.certified_share,
-                "certified_linear_share": rc.certified_linear_share,
-                "certified_unstable": rc.certified_unstable, "scope": _scope_doc(b.exact_scope),
-            },
-            "eigenvalue_verdict": {**to_dict(b.linearized), "scope": _scope_doc(b.linearized_scope)},
-            "polytopic": {
-                "feasible": None if pc is None else pc.certified,
-                "decay_rate": None if pc is None or not pc.certified else pc.alpha,
-                "vertices": None if pc is None else pc.vertices,
-                "status": None if pc is None else pc.status,
-                "scope": _scope_doc(b.polytopic_scope),
-            },
-            "sample_period": {
-                "period": b.sample_period,
-                "max_period": None if b.period_limit is None else b.period_limit.max_period,
-                "max_period_delay": None if b.period_limit_delay is None else b.period_limit_delay.max_period,
-                "scope": _scope_doc(b.sampled_scope),
-            },
-        }
-        a = b.attraction
-        roa = {
-            "e_max": b.e_max, "e_max_assumed": b.e_max_assumed,
-            "region": None if a is None else {
-                k: v for k, v in to_dict(a).items()
-                if k in ("rho", "level", "guaranteed_error", "guaranteed_error_tangential", "guaranteed_speed")
-            },
-            "scope": _scope_doc(b.attraction_scope),
-        }
-    envelope = None
-    if job.envelope is not None:
-        e = job.envelope
-        envelope = {
-            "k_max_continuous": e.k_max_continuous,
-            "k_max_sampled": e.k_max_sampled.k_max,
-            "approach_speed_max": e.approach.speed_max,
-            "summary": e.summary(),
-            "sample_period": e.sample_period,
-            "k_max_sampled_detail": to_dict(e.k_max_sampled),
-            "approach": to_dict(e.approach),
-            "checks": [to_dict(c) for c in e.checks],
-            "notes": list(e.notes),
-            "scope": {**_scope_doc(job.envelope_scope), "text": envelope_scope_text(e, job.envelope_scope)},
-        }
-    doc = {
-        "schema_version": DOCUMENT_VERSION,
-        "problem": to_dict(job.problem),
-        "source": job.source,
-        "command": job.command,
-        "created": job.created,
-        "quick": job.quick,
-        "bounds": to_dict(d.bounds.result),
-        "gains": to_dict(d.gains),
-        "gain_source": str(d.source),
-        "rho": d.rho,
-        "rho_interval": None if chk.rho_interval is None else list(chk.rho_interval),
-        "verdict": {
-            "certified": job.certified,
-            "verdict": str(Verdict.CERTIFIED if job.certified else Verdict.NOT_CERTIFIED),
-            "scope": _scope_doc(job.scope),
-        },
-        "conditions": {str(eq): to_dict(c) for eq, c in chk.conditions.items()},
-        "margins": {**to_dict(chk.margins), "robustness_min": float(job.problem.design.robustness_min),
-                    "force_rate": job.force_rate},
-        "certificate": {"verified": not job.certificate_failures, "failures": list(job.certificate_failures)},
-        "simulations": sims,
-        "campaign": campaign,
-        "linearised": linearised,
-        "region_of_attraction": roa,
-        "envelope": envelope,
-        "versions": dict(job.versions),
-        "notes": list(job.notes),
-    }
-    return to_dict(doc)
-
-
-def _type_schema(tp: Any) -> dict[str, Any]:
-    """JSON Schema of one annotated field type (the subset the job's documents use)."""
-    import types
-    import typing
-
-    origin = typing.get_origin(tp)
-    if origin in (typing.Union, types.UnionType):
-        args = [a for a in typing.get_args(tp) if a is not type(None)]
-        inner = _type_schema(args[0]) if len(args) == 1 else {}
-        if "type" in inner:
-            t = inner["type"]
-            types_ = [*(t if isinstance(t, list) else [t])]
-            inner = {**inner, "type": types_ if "null" in types_ else [*types_, "null"]}
-        return inner
-    if isinstance(tp, type) and issubclass(tp, bool):
-        return {"type": "boolean"}
-    if isinstance(tp, type) and issubclass(tp, str):
-        return {"type": "string"}
-    if isinstance(tp, type) and issubclass(tp, int):
-        return {"type": "integer"}
-    if tp is float:
-        return {"type": ["number", "null"]}  # non-finite floats are written as null
-    if origin in (tuple, list) or tp in (tuple, list):
-        # tuple[X, ...] and list[X]: items X; tuple[X, Y, Z]: exactly those items
-        args = typing.get_args(tp)
-        if len(args) == 2 and args[1] is Ellipsis or origin is list and len(args) == 1:
-            item = _type_schema(args[0])
-            return {"type": "array", "items": item} if item else {"type": "array"}
-        if args:
-            return {"type": "array", "prefixItems": [_type_schema(a) for a in args],
-                    "minItems": len(args), "maxItems": len(args)}
-        return {"type": "array"}
-    if dataclasses.is_dataclass(tp):
-        return _dataclass_schema(tp)
-    return {}
-
-
-def _dataclass_schema(cls: type) -> dict[str, Any]:
-    """JSON Schema of ``to_dict`` of a dataclass: every field required, typed from its annotation."""
-    import typing
-
-    hints = typing.get_type_hints(cls)
-    props = {f.name: _type_schema(hints[f.name]) for f in dataclasses.fields(cls)}
-    return {"type": "object", "properties": props, "required": sorted(props)}
-
-
-def _with_scope(schema: dict[str, Any], scope: dict[str, Any] | None, **extra: Any) -> dict[str, Any]:
-    """``schema`` (an object) with a required ``scope`` (when given) and further properties."""
-    props = dict(schema["properties"], **extra)
-    if scope is not None:
-        props["scope"] = scope
-    return {"type": "object", "properties": props, "required": sorted(props)}
-
-
-def job_document_schema() -> dict[str, Any]:
-    """The JSON Schema (draft 2020-12) of :func:`job_document`, generated from the result types.
-
-    Shipped as ``lyapforce/data/report.schema.json``; a test checks the file is this schema.
-
-    Returns
-    -------
-    dict
-    """
-    num = {"type": ["number", "null"]}
-    scope = _dataclass_schema(Scope)
-    scope["properties"].update(
-        group={"enum": ["theorem", "linearised", "simulation"]},
-        covers_robot={"type": "boolean"},
-        bounds_proven={"type": ["boolean", "null"]},
-        text={"type": "string"},
-    )
-    scope["required"] = sorted(scope["properties"])
-
-    def obj(props: dict[str, Any]) -> dict[str, Any]:
-        return {"type": "object", "properties": props, "required": sorted(props)}
-
-    run = obj({
-        "scenario": {"type": "string"}, "controller": {"type": "string"},
-        "converged": {"type": "boolean"}, "lost_contact": {"type": "boolean"},
-        "metrics": _dataclass_schema(SimulationMetrics), "scope": scope,
-        "branch": {"type": ["string", "null"]},
-    })
-    campaign = obj({"summary": _dataclass_schema(CampaignSummary), "peak_force": num, "scope": scope,
-                    "branch": {"type": ["string", "null"]}})
-    linearised = obj({
-        "exact_region": obj({
-            "grid_points": {"type": "integer"}, "stable_count": {"type": "integer"},
-            "certified_count": {"type": "integer"}, "certified_share": num,
-            "certified_linear_share": num, "certified_unstable": {"type": "integer"}, "scope": scope,
-        }),
-        "eigenvalue_verdict": _with_scope(_dataclass_schema(LinearizedVerdict), scope),
-        "polytopic": obj({
-            "feasible": {"type": ["boolean", "null"]}, "decay_rate": num,
-            "vertices": {"type": ["string", "null"]}, "status": {"type": ["string", "null"]},
-            "scope": scope,
-        }),
-        "sample_period": obj({"period": num, "max_period": num, "max_period_delay": num, "scope": scope}),
-    })
-    region = obj({"rho": num, "level": num, "guaranteed_error": num,
-                  "guaranteed_error_tangential": num, "guaranteed_speed": num})
-    roa = obj({"e_max": num, "e_max_assumed": {"type": "boolean"},
-               "region": {"anyOf": [region, {"type": "null"}]}, "scope": scope})
-    envelope = obj({
-        "k_max_continuous": num, "k_max_sampled": num, "approach_speed_max": num,
-        "summary": {"type": "string"}, "sample_period": num,
-        "k_max_sampled_detail": _dataclass_schema(SampledStiffnessLimit),
-        "approach": _dataclass_schema(ApproachLimit),
-        "checks": {"type": "array", "items": _dataclass_schema(ApproachCheck)},
-        "notes": {"type": "array", "items": {"type": "string"}}, "scope": scope,
-    })
-    schema = obj({
-        "schema_version": {"const": DOCUMENT_VERSION},
-        "problem": {"type": "object"},
-        "source": {"type": "string"},
-        "command": {"type": "string"},
-        "created": {"type": "string"},
-        "quick": {"type": "boolean"},
-        "bounds": _dataclass_schema(BoundsResult),
-        "gains": _dataclass_schema(Gains),
-        "gain_source": {"enum": [str(v) for v in GainSource]},
-        "rho": num,
-        "rho_interval": {"anyOf": [{"type": "array", "items": num, "minItems": 2, "maxItems": 2},
-                                   {"type": "null"}]},
-        "verdict": obj({"certified": {"type": "boolean"},
-                        "verdict": {"enum": [str(v) for v in Verdict]}, "scope": scope}),
-        "conditions": {"type": "object", "additionalProperties": _dataclass_schema(ConditionResult)},
-        "margins": _with_scope(_dataclass_schema(Margins), None, robustness_min=num, force_rate=num),
-        "certificate": obj({"verified": {"type": "boolean"},
-                            "failures": {"type": "array", "items": {"type": "string"}}}),
-        "simulations": {"type": "array", "items": run},
-        "campaign": {"anyOf": [campaign, {"type": "null"}]},
-        "linearised": {"anyOf": [linearised, {"type": "null"}]},
-        "region_of_attraction": {"anyOf": [roa, {"type": "null"}]},
-        "envelope": {"anyOf": [envelope, {"type": "null"}]},
-        "versions": {"type": "object", "additionalProperties": {"type": "string"}},
-        "notes": {"type": "array", "items": {"type": "string"}},
-    })
-    return {
-        "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": "lyapforce job result (report.json)",
-        "description": "Written by `lyapforce tune --report DIR` as DIR/report.json; generated by "
-        "lyapforce.job.job_document_schema. Forces in N, lengths in m, inertias in kg, rates in "
-        "1/s. Each verdict carries its scope: what loop, which inertias B, whether B and k may "
-        "vary in time, and how strong the evidence is.",
-        **schema,
-    }
-
-
-#: Where the shipped schema of ``report.json`` lives.
-SCHEMA_PATH = Path(__file__).parent / "data" / "report.schema.json"
-
-
-def write_document_schema(path: Path = SCHEMA_PATH) -> Path:
-    """Write :func:`job_document_schema` to ``path`` (the shipped ``report.schema.json``).
-
-    Run after changing a result type that ``report.json`` contains; a test fails until the
-    shipped file matches the code.
-
-    Parameters
-    ----------
-    path : Path
-        Target file (default: the package's ``data/report.schema.json``).
-
-    Returns
-    -------
-    Path
-    """
-    import json
-
-    path.write_text(json.dumps(job_document_schema(), indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
-    return path

@@ -28,8 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from ._io import not_a_file
-from .errors import SpecError
+from lyapforce.errors import SpecError
+from lyapforce.runtime.io import not_a_file
 
 __all__ = [
     "Gains",
@@ -636,7 +636,7 @@ class DesignSpec:
         checked by :class:`Problem`). Used by the envelope and by ``tune``.
     approach_speed : float, optional
         Set-point approach speed the task needs, m/s: ``tune`` looks for gains whose
-        envelope allows it (:mod:`lyapforce.envelope`).
+        envelope allows it (:mod:`lyapforce.gains.envelope`).
     """
 
     robustness_min: float = _within(1.0, why="1 means no margin", default=1.5)
@@ -648,7 +648,7 @@ class DesignSpec:
         _set(self, "robustness_min", _checked(self, "design", "robustness_min"))
         if self.rho is not None:
             _set(self, "rho", _checked(self, "design", "rho", unit="1/s"))
-        # Envelope requirements (lyapforce.envelope): the largest contact force allowed after an
+        # Envelope requirements (lyapforce.gains.envelope): the largest contact force allowed after an
         # impact, N, and the set-point approach speed the task needs, m/s.
         for name in ("max_force", "approach_speed"):
             if getattr(self, name) is not None:
@@ -709,7 +709,7 @@ class RobotSpec:
             )
         _set(self, "lock_values", vals)
         _set(self, "payload", _checked(self, "robot", "payload", unit="kg"))
-        # The rules lyapforce.robots.load_robot applies, here too: a problem that validates
+        # The rules lyapforce.plant.robots.load_robot applies, here too: a problem that validates
         # is one every command can load.
         if name == "urdf" and not self.frame:
             raise SpecError("robot.frame", "a URDF robot needs the name of its operational frame "
@@ -727,7 +727,7 @@ class RobotSpec:
 #: ``workspace.branch`` meaning "bound every reachable IK branch and keep the worst case".
 WORST_BRANCH = "worst"
 #: Shoulder × elbow branches of an arm whose shoulder has a lateral offset (UR5, Puma 560);
-#: the geometric definition is in :mod:`lyapforce.robots` ("Inverse-kinematics branches").
+#: the geometric definition is in :mod:`lyapforce.plant.robots` ("Inverse-kinematics branches").
 ARM_BRANCHES = ("left_up", "left_down", "right_up", "right_down")
 #: The same for an arm without lateral offset (Panda reduced model): front/back is the side
 #: of the waist axis the arm plane faces, by the orientation of the model's joint-2 axis.
@@ -783,12 +783,12 @@ class Workspace:
         ``"right_down"`` name one shoulder × elbow branch of an arm with a lateral shoulder
         offset (UR5, Puma 560), ``"front_up"``, ``"front_down"``, ``"back_up"``,
         ``"back_down"`` one of an arm without (the reduced Panda), and ``"single"`` the point
-        model's only one (the geometric definition is in :mod:`lyapforce.robots`).
+        model's only one (the geometric definition is in :mod:`lyapforce.plant.robots`).
     method : str
         How the robot's λ_m, λ_M and Φ are obtained over the box: ``"sampled"`` (default), a
         sampled estimate (Sobol points and local refinement; fast, not a proof), or
         ``"proven"``, rigorous bounds by branch and bound in validated arithmetic
-        (:func:`lyapforce.proof.proven_bounds`, default tolerance 5 %, at most 20000 boxes and
+        (:func:`lyapforce.plant.proof.proven_bounds`, default tolerance 5 %, at most 20000 boxes and
         120 s); the certificate then holds for the arm over the box, and the error ball
         ‖x − x∞‖ ≤ e_max around the task's equilibrium is checked to lie inside it.
         A proof that cannot close within its budget is an error, never a sampled fallback.
@@ -873,8 +873,8 @@ class SimulationSpec:
 class SensorSpec:
     """The force sensor of the digital loop: low-pass filter, transport delay, noise.
 
-    Used by the sampled-data analysis and the envelope (:mod:`lyapforce.sampled`,
-    :mod:`lyapforce.envelope`) and by digital simulations (:class:`lyapforce.simulate.SensorModel`).
+    Used by the sampled-data analysis and the envelope (:mod:`lyapforce.analysis.sampled`,
+    :mod:`lyapforce.gains.envelope`) and by digital simulations (:class:`lyapforce.simulation.simulate.SensorModel`).
     The filter acts on the sampled force: its ZOH equivalent, updated with the current sample
     (first order: ``y_j = y_{j-1} + a (f_j - y_{j-1})``, ``a = 1 - exp(-2π f_c T)``).
 
@@ -1065,7 +1065,7 @@ class Problem:
     simulation : SimulationSpec
         Simulation settings.
     gains : Gains, optional
-        Gains to use instead of tuned ones (:func:`lyapforce.simulate.choose_gains`).
+        Gains to use instead of tuned ones (:func:`lyapforce.gains.workflow.choose_gains`).
     """
 
     name: str = "problem"

@@ -12,6 +12,8 @@ from dataclasses import dataclass, fields
 from enum import StrEnum
 
 __all__ = [
+    "EnvelopeStatus",
+
     "Described",
     "BoundsKind",
     "GainSource",
@@ -426,15 +428,15 @@ def theorem_scope(kind: BoundsKind, *, certified: bool = True) -> Scope:
                  Evidence.PROVEN if certified else Evidence.NOT_PROVED, bounds=kind)
 
 
-#: The Routh–Hurwitz region of the linearised loop (:func:`lyapforce.linear.region_comparison`).
+#: The Routh–Hurwitz region of the linearised loop (:func:`lyapforce.analysis.linear.region_comparison`).
 LINEAR_EXACT_ISOTROPIC = Scope(
     Loop.LINEARISED, InertiaSet.ISOTROPIC, Parameters.FROZEN, TimeModel.CONTINUOUS, Evidence.EXACT
 )
-#: The eigenvalue verdict over sampled SPD inertias (:func:`lyapforce.linear.linearized_verdict`).
+#: The eigenvalue verdict over sampled SPD inertias (:func:`lyapforce.analysis.linear.linearized_verdict`).
 LINEAR_SEARCH_ANY_SPD = Scope(
     Loop.LINEARISED, InertiaSet.ANY_SPD, Parameters.FROZEN, TimeModel.CONTINUOUS, Evidence.SEARCH
 )
-#: The polytopic Lyapunov SDP over B = βI (:func:`lyapforce.polytopic.max_decay_rate`).
+#: The polytopic Lyapunov SDP over B = βI (:func:`lyapforce.analysis.polytopic.max_decay_rate`).
 POLYTOPIC_ISOTROPIC = Scope(
     Loop.LINEARISED, InertiaSet.ISOTROPIC, Parameters.FROZEN, TimeModel.CONTINUOUS, Evidence.PROVEN
 )
@@ -442,7 +444,7 @@ POLYTOPIC_ISOTROPIC = Scope(
 POLYTOPIC_ALIGNED = Scope(
     Loop.LINEARISED, InertiaSet.ALIGNED, Parameters.FROZEN, TimeModel.CONTINUOUS, Evidence.PROVEN
 )
-#: The sampled-data loop over the isotropic (B, k) grid (:func:`lyapforce.sampled.max_sample_period`).
+#: The sampled-data loop over the isotropic (B, k) grid (:func:`lyapforce.analysis.sampled.max_sample_period`).
 SAMPLED_DATA_ISOTROPIC = Scope(
     Loop.LINEARISED, InertiaSet.ISOTROPIC, Parameters.FROZEN, TimeModel.SAMPLED, Evidence.SEARCH
 )
@@ -451,10 +453,38 @@ SIMULATED = Scope(
     Loop.NONLINEAR, InertiaSet.ROBOT, Parameters.VARYING, TimeModel.CONTINUOUS, Evidence.SIMULATED,
     contact="as simulated",
 )
-#: The envelope (:func:`lyapforce.envelope.envelope`): stiffness limits and the approach-speed limit
+#: The envelope (:func:`lyapforce.gains.envelope.envelope`): stiffness limits and the approach-speed limit
 #: of the linearised normal loop over frozen B = βI, by scan and bisection (its approach limit is
 #: then confirmed by nonlinear point-mass simulations either side of it).
 ENVELOPE_ISOTROPIC = Scope(
     Loop.LINEARISED, InertiaSet.ISOTROPIC, Parameters.FROZEN, TimeModel.SAMPLED, Evidence.SEARCH,
     contact="made at the impact, and a loss of contact after it fails the approach",
 )
+
+
+class EnvelopeStatus(StrEnum):
+    """What an envelope number means; the text says what to try."""
+
+    BOUNDED = "bounded"
+    UNBOUNDED = "unbounded"
+    UNSTABLE = "unstable at every stiffness"
+    NOT_APPLICABLE = "not applicable"
+    FAILS_SLOWEST = "fails at the slowest speed"
+    ABOVE_RANGE = "passes at every speed scanned"
+    STABLE_OVER_RANGE = "stable over the stiffness range scanned"
+
+    def describe(self) -> str:
+        """One sentence for a person."""
+        return {
+            "bounded": "the limit is finite: stiffer surfaces (or faster approaches) fail.",
+            "unbounded": "stable at every stiffness k > 0 (k'_F k_D >= λ_M k_I).",
+            "unstable at every stiffness": "the loop is unstable even on the softest surface "
+            "scanned: lower the gains or the sample period.",
+            "not applicable": "continuous-time controller: no sampled-data limit.",
+            "fails at the slowest speed": "even the slowest approach scanned bounces or exceeds "
+            "design.max_force; with integral = 'always' the integral winds up in free space "
+            "(try 'in_contact' or 'clamped').",
+            "passes at every speed scanned": "no speed in the scanned range fails.",
+            "stable over the stiffness range scanned": "the digital loop is stable up to the "
+            "stiffest surface scanned.",
+        }[self.value]

@@ -41,12 +41,12 @@ FINAL_POSITION_ATOL = 1e-3
 #: The linearised loop counts as stable when max Re(eig) < -this * max |eig| (continuous time).
 LINEAR_STABILITY_RTOL = 1e-9
 
-#: An inertia matrix counts as symmetric when |B - B^T| <= this * max |B| (``lyapforce.linear``).
+#: An inertia matrix counts as symmetric when |B - B^T| <= this * max |B| (``lyapforce.analysis.linear``).
 LINEAR_SYMMETRY_RTOL = 1e-12
 
 #: When bounds give no lambda_min, every inertia box of (37) (linearised verdict, decay rate,
 #: polytopic SDP, sampled-data verdict) uses lambda_max times this fraction as the smallest
-#: eigenvalue of B (``lyapforce.closedloop.assumed_lambda_min`` says why).
+#: eigenvalue of B (``lyapforce.analysis.closedloop.assumed_lambda_min`` says why).
 LAMBDA_MIN_FALLBACK_FRACTION = 1e-2
 
 #: The former name of ``LAMBDA_MIN_FALLBACK_FRACTION`` (kept for callers that import it).
@@ -101,7 +101,7 @@ DIVERGENCE_DISTANCE = 0.5
 #: ... or when the operational point moves faster than this, m/s.
 DIVERGENCE_SPEED = 10.0
 
-# --- printing (lyapforce.format) --------------------------------------------------------
+# --- printing (lyapforce.presentation.format) --------------------------------------------------------
 #: Lengths (m) at most this print as 0 in the command line's text, with the tolerance said
 #: ("0 (below 1e-09 m)"): an arm-sized problem (workspace 0.1-1 m) that reaches its
 #: equilibrium does so to 1e-13-1e-11 m with RK4 at 1 kHz, which is integrator and rounding
@@ -112,7 +112,7 @@ DISPLAY_LENGTH_ATOL = 1e-9
 #: k <= 1e6 N/m, a rounding-level position error of 1e-15 m is 1e-9 N.
 DISPLAY_FORCE_ATOL = 1e-9
 
-# --- robots (lyapforce.robots) -------------------------------------------------------------
+# --- robots (lyapforce.plant.robots) -------------------------------------------------------------
 #: Position residual (m) at which the inverse kinematics counts as converged.
 IK_POSITION_ATOL = 1e-11
 
@@ -136,7 +136,7 @@ SYNTHESIS_ACTIVE_LIMIT_RTOL = 1e-5
 #: re-checked by the numpy certificate, so the optimum need not be tighter than this.
 SYNTHESIS_SOLVER_GAP_TOL = 1e-7
 
-#: ``lyapforce.attraction`` searches ρ in the open window of (41)-(43) shrunk at each end
+#: ``lyapforce.analysis.attraction`` searches ρ in the open window of (41)-(43) shrunk at each end
 #: by this fraction of its width (the conditions are strict).
 ATTRACTION_RHO_EDGE = 1e-3
 

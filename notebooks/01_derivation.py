@@ -15,10 +15,10 @@
 # # 01 — The stability proof, rebuilt symbolically
 #
 # S. Chiaverini and B. Siciliano, *On the stability of a force/position control scheme for
-# robot manipulators*. This notebook walks through `lyapforce.symbolic.derive()`, which
+# robot manipulators*. This notebook walks through `lyapforce.derivation.symbolic.derive()`, which
 # rebuilds the proof of the paper's Theorem from three inputs only — the operational-space
 # model (2), the elastic contact (6)/(8) and the control law (16) — and compares every
-# result with the printed equation (transcribed once, in `lyapforce.paper`).
+# result with the printed equation (transcribed once, in `lyapforce.derivation.paper`).
 #
 # The notebook holds no logic: every object shown is computed by the library.
 
@@ -26,8 +26,9 @@
 import numpy as np
 import sympy as sp
 
-from lyapforce import paper
-from lyapforce.symbolic import SYMBOLS, derive, numeric_forms, rho_window_text
+from lyapforce.derivation import paper
+from lyapforce.derivation.results import numeric_forms
+from lyapforce.derivation.symbolic import SYMBOLS, derive, rho_window_text
 
 d = derive()
 o, s = d.objects, d.symbols

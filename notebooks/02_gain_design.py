@@ -20,8 +20,8 @@
 # it shrinks as the bound Φ of (28) grows, and then designs and repairs gains on the
 # point-mass example (`examples/point_mass.toml`: raw bounds, no robot model needed).
 #
-# The notebook holds no logic: every number comes from `lyapforce.conditions` and
-# `lyapforce.synthesis`; the figure from `lyapforce.plots`.
+# The notebook holds no logic: every number comes from `lyapforce.analysis.conditions` and
+# `lyapforce.gains.synthesis`; the figure from `lyapforce.presentation.plots`.
 
 # %%
 # %matplotlib inline
@@ -31,14 +31,14 @@ import numpy as np
 
 import lyapforce
 from lyapforce import Gains, PlantBounds, load_problem
-from lyapforce.attraction import region_of_attraction
-from lyapforce.conditions import certified_region_grid, check
-from lyapforce.linear import region_comparison
-from lyapforce.plots import plot_certified_region
-from lyapforce.polytopic import max_decay_rate
-from lyapforce.sampled import max_sample_period
+from lyapforce.analysis.attraction import region_of_attraction
+from lyapforce.analysis.conditions import certified_region_grid, check
+from lyapforce.analysis.linear import region_comparison
+from lyapforce.analysis.polytopic import max_decay_rate
+from lyapforce.analysis.sampled import max_sample_period
+from lyapforce.gains.synthesis import OBJECTIVE, repair, tune
+from lyapforce.presentation.plots import plot_certified_region
 from lyapforce.status import POLYTOPIC_ISOTROPIC
-from lyapforce.synthesis import OBJECTIVE, repair, tune
 
 
 def find_examples() -> Path:

@@ -16,7 +16,7 @@
 #
 # A certificate is a promise about a model. This notebook runs the UR5 of the default
 # problem (wrist locked, pressing 10 N on a table) under the paper's law (16) with gains
-# designed by `lyapforce.synthesis.tune`, and checks what the paper claims:
+# designed by `lyapforce.gains.synthesis.tune`, and checks what the paper claims:
 #
 # * the force error goes to zero, at the expense of a position error along the normal n:
 #   the arm settles at the predicted equilibrium x∞ of eq. (12), with f∞ = f_d (13);
@@ -25,15 +25,16 @@
 #   surface the controller does not know;
 # * in continuous time and in contact, the proof's function V of (29)–(30) never grows.
 #
-# Everything shown is computed by `lyapforce.simulate`, `lyapforce.campaign` and drawn by
-# `lyapforce.plots`; the notebook holds no logic.
+# Everything shown is computed by `lyapforce.simulation.simulate`, `lyapforce.simulation.campaign` and drawn by
+# `lyapforce.presentation.plots`; the notebook holds no logic.
 
 # %%
 # %matplotlib inline
-from lyapforce.campaign import run_campaign
-from lyapforce.plots import plot_campaign, plot_simulation
-from lyapforce.robots import load_robot
-from lyapforce.simulate import choose_gains, simulate
+from lyapforce.gains.workflow import choose_gains
+from lyapforce.plant.robots import load_robot
+from lyapforce.presentation.plots import plot_campaign, plot_simulation
+from lyapforce.simulation.campaign import run_campaign
+from lyapforce.simulation.simulate import simulate
 from lyapforce.spec import Gains, default_problem, to_dict
 
 problem = default_problem()

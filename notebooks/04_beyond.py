@@ -35,11 +35,11 @@
 import matplotlib.pyplot as plt
 import numpy as np
 
-from lyapforce import attraction, linear, polytopic, sampled
-from lyapforce.bounds import plant_bounds_for
+from lyapforce.analysis import attraction, linear, polytopic, sampled
+from lyapforce.gains.synthesis import tune
+from lyapforce.plant.bounds import plant_bounds_for
 from lyapforce.spec import default_problem
 from lyapforce.status import POLYTOPIC_ISOTROPIC
-from lyapforce.synthesis import tune
 
 problem = default_problem()
 env = problem.environment

@@ -48,11 +48,12 @@ from pathlib import Path
 import numpy as np
 
 import lyapforce
-from lyapforce.envelope import approach_runs, envelope
-from lyapforce.plots import plot_envelope
-from lyapforce.sampled import sensor_closed_loop
+from lyapforce.analysis.sampled import sensor_closed_loop
+from lyapforce.gains.envelope import envelope
+from lyapforce.gains.workflow import design
+from lyapforce.presentation.plots import plot_envelope
+from lyapforce.simulation.approach import approach_runs
 from lyapforce.spec import ControllerSpec, SensorSpec, load_problem
-from lyapforce.workflow import design
 
 # The repository's examples/ folder: above the working directory, or beside the package.
 here = Path.cwd()

@@ -1,8 +1,8 @@
 """An independent evaluation of the IK branch of a configuration, for the tests.
 
-It restates the geometric definition of :mod:`lyapforce.robots` ("Inverse-kinematics
+It restates the geometric definition of :mod:`lyapforce.plant.robots` ("Inverse-kinematics
 branches") from the forward kinematics alone, by another route than
-:meth:`lyapforce.robots.Robot.branch_tests`: the normal of the arm plane is the cross
+:meth:`lyapforce.plant.robots.Robot.branch_tests`: the normal of the arm plane is the cross
 product of the finite-difference velocities of the operational point under joints 2 and 3
 (both lie in that plane), the waist axis is the base z axis through the origin (true of the
 UR5 and the Puma 560 models), and the shoulder and elbow axes are located by the origins of

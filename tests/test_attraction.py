@@ -1,7 +1,7 @@
 """Region of attraction: the level set of V is checked by brute force and by simulation.
 
 The simulations integrate the nonlinear closed loop (27) — B(x) and the Christoffel
-C(x, ẋ) of the analytic :class:`lyapforce.robots.PointRobot`, gravity compensated,
+C(x, ẋ) of the analytic :class:`lyapforce.plant.robots.PointRobot`, gravity compensated,
 permanent elastic contact — with scipy ``solve_ivp``, started on the boundary of the
 guaranteed set.
 """
@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from lyapforce import attraction as A
+from lyapforce.analysis import attraction as A
 from lyapforce.errors import InfeasibleError, SpecError
-from lyapforce.robots import PointRobot
+from lyapforce.plant.robots import PointRobot
 from lyapforce.spec import Environment, Gains, PlantBounds, Task, Workspace
 
 E_MAX = 0.05
@@ -227,7 +227,7 @@ def test_the_region_is_empty_exactly_when_the_integral_state_alone_exceeds_the_l
     c* at a fixed ρ: σ a relative 1e-3 either side of the σ where the two meet. Below, the region
     has positive extent and reads as bounds; above, it is ``empty`` (every extent 0) and its text
     says so, why, and what to try, in both number styles."""
-    from lyapforce.format import guaranteed_region_text
+    from lyapforce.presentation.format import guaranteed_region_text
 
     win = A.rho_window(GAINS, BOUNDS)
     rho = 0.5 * (win[0] + win[1])

@@ -1,4 +1,4 @@
-"""Tests of lyapforce.bounds: λ_m, λ_M (37) and Φ (28) over a workspace."""
+"""Tests of lyapforce.plant.bounds: λ_m, λ_M (37) and Φ (28) over a workspace."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ import pytest
 from branch_check import geometric_branch
 
 from lyapforce import tolerances as tol
-from lyapforce.bounds import (
+from lyapforce.errors import SingularWorkspaceError, SpecError, UnreachableWorkspaceError
+from lyapforce.plant.bounds import (
     GUARANTEED,
     SAMPLED,
     USER,
@@ -20,8 +21,7 @@ from lyapforce.bounds import (
     plant_bounds_for,
     simulation_branch,
 )
-from lyapforce.errors import SingularWorkspaceError, SpecError, UnreachableWorkspaceError
-from lyapforce.robots import ARM_BRANCHES, PointRobot, ur5
+from lyapforce.plant.robots import ARM_BRANCHES, PointRobot, ur5
 from lyapforce.spec import PlantBounds, Problem, RobotSpec, Workspace, default_problem, to_dict
 
 # The numeric search must recover the point model's exact bounds to this relative error.
@@ -244,7 +244,7 @@ def test_unreachable_workspace_is_refused() -> None:
 def test_worst_leaves_out_branches_that_miss_part_of_the_box() -> None:
     """The Puma 560's waist limit lets only one branch cover its suggested box; a branch
     that reaches part of it is not bounded, and named alone it is refused."""
-    from lyapforce.robots import SUGGESTED_WORKSPACES, puma560
+    from lyapforce.plant.robots import SUGGESTED_WORKSPACES, puma560
 
     robot = puma560()
     ws = Workspace(*SUGGESTED_WORKSPACES["puma560"])
@@ -327,7 +327,7 @@ def test_progress_bar_on_does_not_change_the_result() -> None:
 @pytest.mark.parametrize("name", ["ur5", "panda", "puma560"], ids=["ur5", "panda", "puma560"])
 def test_estimate_is_stable_under_denser_sampling(name: str) -> None:
     """The default search agrees with one on 4× more points (another seed) to 1e-6."""
-    from lyapforce.robots import SUGGESTED_WORKSPACES, load_robot
+    from lyapforce.plant.robots import SUGGESTED_WORKSPACES, load_robot
 
     robot = load_robot(RobotSpec(name=name))
     ws = Workspace(*SUGGESTED_WORKSPACES[name]) if name in SUGGESTED_WORKSPACES else default_problem().workspace
@@ -338,9 +338,9 @@ def test_estimate_is_stable_under_denser_sampling(name: str) -> None:
 
 
 def test_branches_side_by_side_give_the_serial_result(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The branches of ``worst`` run in forked processes (lyapforce._forkmap) when there is
+    """The branches of ``worst`` run in forked processes (lyapforce.runtime.forkmap) when there is
     more than one CPU; the result is the one of the branches run one after another, exactly."""
-    import lyapforce.bounds as bounds_mod
+    import lyapforce.plant.bounds as bounds_mod
 
     ws = replace(default_problem().workspace, lower=(0.35, -0.05, 0.1), upper=(0.45, 0.05, 0.15))
     monkeypatch.setattr(bounds_mod, "fork_workers", lambda items, workers=None: 2)
@@ -379,7 +379,7 @@ _SCARA_URDF = """<?xml version="1.0"?>
 def test_other_branch_structure_is_named_by_joint_signs_and_worst_dominates(tmp_path):
     """An arm that is not shoulder × elbow: its IK solutions are enumerated and named by the sign
     of the joint that separates them (the elbow q2 here), and ``worst`` bounds both."""
-    from lyapforce.robots import load_urdf
+    from lyapforce.plant.robots import load_urdf
 
     path = tmp_path / "scara.urdf"
     path.write_text(_SCARA_URDF, encoding="utf-8")

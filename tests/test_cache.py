@@ -1,4 +1,4 @@
-"""lyapforce._cache: the disk cache of the sampled bounds search."""
+"""lyapforce.runtime.cache: the disk cache of the sampled bounds search."""
 
 from __future__ import annotations
 
@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
-import lyapforce.bounds as bounds_mod
-from lyapforce import _cache
-from lyapforce.bounds import BoundsResult, compute_bounds
-from lyapforce.robots import PointRobot, load_robot, ur5
+import lyapforce.plant.bounds as bounds_mod
+from lyapforce.plant.bounds import BoundsResult, compute_bounds
+from lyapforce.plant.robots import PointRobot, load_robot, ur5
+from lyapforce.runtime import cache as _cache
 from lyapforce.spec import RobotSpec, Workspace, default_problem, to_dict
 
 BOX = replace(default_problem().workspace, lower=(0.38, -0.02, 0.12), upper=(0.42, 0.02, 0.14))
@@ -55,7 +55,7 @@ def test_settings_box_and_model_are_in_the_key(cache: Path) -> None:
 
 
 def test_an_edited_urdf_is_a_new_model(tmp_path: Path) -> None:
-    from lyapforce.robots import example_robot_data_dir
+    from lyapforce.plant.robots import example_robot_data_dir
 
     src = example_robot_data_dir() / "ur_description" / "urdf" / "ur5_robot.urdf"
     text = src.read_text()

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from lyapforce import tolerances as tol
-from lyapforce.campaign import (
+from lyapforce.errors import SpecError
+from lyapforce.simulation.campaign import (
     CampaignRun,
     CampaignSample,
     Uncertainty,
@@ -18,8 +19,7 @@ from lyapforce.campaign import (
     sample_campaign,
     summarize,
 )
-from lyapforce.errors import SpecError
-from lyapforce.simulate import SimulationMetrics
+from lyapforce.simulation.simulate import SimulationMetrics
 from lyapforce.spec import Gains, default_problem, to_dict
 
 GAINS = Gains(kp=5000.0, kd=500.0, kf=2.0, ki=10.0)  # certified for the UR5 default
@@ -235,7 +235,7 @@ def _fake_session(client: _FakeClient):
 def test_scheduler_without_workers_says_so_and_how_to_start_one(monkeypatch, client):
     """Faked where Dask reports it: no workers listed, or the scatter finding none (Dask's
     TimeoutError is an OSError, which the CLI printed as ``cannot access: No valid workers found.``)."""
-    import lyapforce.campaign as campaign
+    import lyapforce.simulation.campaign as campaign
     from lyapforce.errors import SimulationError
 
     monkeypatch.setattr(campaign, "DaskSession", _fake_session(client))

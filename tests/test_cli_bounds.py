@@ -1,4 +1,4 @@
-"""Tests of ``lyapforce bounds`` (the CLI layer over lyapforce.bounds)."""
+"""Tests of ``lyapforce bounds`` (the CLI layer over lyapforce.plant.bounds)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from lyapforce.cli import app
 from lyapforce.cli.bounds import parse_workspace
 from lyapforce.errors import SpecError
-from lyapforce.robots import (
+from lyapforce.plant.robots import (
     ARM_BRANCHES,
     SUGGESTED_WORKSPACES,
     PointRobot,
@@ -220,7 +220,7 @@ def test_parse_workspace() -> None:
 
 
 def test_puma560_without_a_workspace_uses_its_reachable_box():
-    from lyapforce.robots import SUGGESTED_WORKSPACES
+    from lyapforce.plant.robots import SUGGESTED_WORKSPACES
 
     result = runner.invoke(app, ["bounds", "--robot", "puma560", "--samples", "8", "--json"])
     assert result.exit_code == 0, result.output

@@ -120,7 +120,7 @@ def test_check_overflowing_window_is_a_clear_error_without_warnings():
     import warnings
 
     from lyapforce import PlantBounds, SpecError
-    from lyapforce.conditions import check
+    from lyapforce.analysis.conditions import check
 
     big = ["--kp", "1e308", "--kd", "1e308", "--kf", "1e308", "--ki", "1e308"]
     res = run(["check", *big, "--lambda-max", "1e-308", "--phi", "0"])
@@ -274,8 +274,8 @@ def test_repair_of_a_robot_problem_says_its_bounds_are_a_sampled_estimate(tmp_pa
 
 def test_check_without_a_stiffness_range_says_which_k_the_blocks_were_checked_at():
     """The k-scaled blocks at k = 1 N/m: the text says so and why that covers every k > 0."""
+    from lyapforce.analysis.conditions import check
     from lyapforce.cli.check import PER_UNIT_STIFFNESS_NOTE
-    from lyapforce.conditions import check
 
     res = run(["check", *BAD, "--lambda-max", "31.6", "--phi", "16.7"])
     assert res.exit_code == 1
@@ -300,12 +300,12 @@ def test_check_without_a_stiffness_range_says_which_k_the_blocks_were_checked_at
 
 def test_check_problem_headline_shows_the_guaranteed_region():
     """``check PROBLEM.toml --kp …``, certified: the headline gives the region of initial errors
-    and speeds lyapforce.attraction guarantees, as tune's does; not certified, none."""
+    and speeds lyapforce.analysis.attraction guarantees, as tune's does; not certified, none."""
     import dataclasses
 
-    from lyapforce.attraction import region_of_attraction
+    from lyapforce.analysis.attraction import region_of_attraction
+    from lyapforce.gains.workflow import problem_bounds
     from lyapforce.spec import Workspace, load_problem
-    from lyapforce.workflow import problem_bounds
 
     res = run(["check", POINT, *GOOD, "-q"])
     assert res.exit_code == 0, res.output
@@ -331,9 +331,9 @@ def test_check_and_tune_json_scope_and_bounds_are_report_json_s():
     the bounds are proved and names the IK branch of each extreme."""
     import jsonschema
 
-    from lyapforce.job import SCHEMA_PATH
+    from lyapforce.export.report_json import SCHEMA_PATH
+    from lyapforce.gains.workflow import problem_bounds
     from lyapforce.spec import load_problem
-    from lyapforce.workflow import problem_bounds
 
     scope_schema = json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))["properties"]["verdict"]["properties"]["scope"]
     default = str(EXAMPLES / "default.toml")
@@ -364,8 +364,8 @@ def test_tune_headline_says_which_arm_box_and_branches_its_bounds_cover():
     """The verdict's line names the arm, the box, ‖e‖ ≤ e_max and the IK branches the bounds were
     taken over (the worst case's λ_M branch), from the bounds result itself; a problem with
     bounds given in the file has no arm and no such line."""
+    from lyapforce.gains.workflow import problem_bounds
     from lyapforce.spec import default_problem
-    from lyapforce.workflow import problem_bounds
 
     res = run(["tune", "-q"])
     assert res.exit_code == 0, res.output

@@ -15,11 +15,12 @@ import typer.main
 from constant_names import constant_names
 from typer.testing import CliRunner
 
-from lyapforce import format as fmtmod
-from lyapforce import limits as limits_mod
 from lyapforce import tolerances as tol_mod
 from lyapforce.cli import app
 from lyapforce.cli._common import Overrides, override_flags
+from lyapforce.presentation import format as fmtmod
+from lyapforce.runtime import limits as limits_mod
+from lyapforce.runtime import numfmt
 
 runner = CliRunner()
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -52,31 +53,31 @@ def _commands() -> dict:
 def test_report_and_cli_share_the_one_formatter():
     from lyapforce.report import _format
 
-    assert _format.fmt is fmtmod.fmt and _format.fmt_vec is fmtmod.fmt_vec
-    assert _format.fmt_interval is fmtmod.fmt_interval
+    assert _format.fmt is numfmt.fmt and _format.fmt_vec is numfmt.fmt_vec
+    assert _format.fmt_interval is numfmt.fmt_interval
 
 
 @pytest.mark.parametrize("plain", [True, False])
 def test_vector_component_below_the_stated_tolerance_prints_as_zero_on_both_sides(plain):
     """ZERO_RTOL times the largest component: just below prints 0, just above does not."""
     big = 0.5
-    below = 0.9 * fmtmod.ZERO_RTOL * big
-    above = 1.1 * fmtmod.ZERO_RTOL * big
-    parts = fmtmod.fmt_vec([big, below, -below], plain=plain)[1:-1].split(", ")
+    below = 0.9 * numfmt.ZERO_RTOL * big
+    above = 1.1 * numfmt.ZERO_RTOL * big
+    parts = numfmt.fmt_vec([big, below, -below], plain=plain)[1:-1].split(", ")
     assert parts[1:] == ["0", "0"]
-    parts = fmtmod.fmt_vec([big, above, -above], plain=plain)[1:-1].split(", ")
+    parts = numfmt.fmt_vec([big, above, -above], plain=plain)[1:-1].split(", ")
     assert "0" not in parts[1:]
     # the issue's case: 5.6e-13 beside 0.5 m
-    assert fmtmod.fmt_vec([0.5, 5.6e-13, -0.01], plain=True) == "(0.5, 0, -0.01)"
+    assert numfmt.fmt_vec([0.5, 5.6e-13, -0.01], plain=True) == "(0.5, 0, -0.01)"
 
 
 def test_plain_style_pastes_back_and_typographic_style_reads():
     for v in (1234.5, -0.000123456, 3.0e7, 1.0):
-        assert float(fmtmod.fmt(v, 6, plain=True)) == pytest.approx(v, rel=1e-5)
-    assert fmtmod.fmt(float("inf"), plain=True) == "inf" and fmtmod.fmt(float("inf")) == "∞"
-    assert fmtmod.fmt(-2.5) == fmtmod.MINUS + "2.5" and fmtmod.fmt(-2.5, plain=True) == "-2.5"
-    assert fmtmod.fmt(3.0, unit="N") == "3 N" and fmtmod.fmt(None, unit="N") == "—"
-    assert fmtmod.fmt(1e-7, zero_below=1e-6) == "0" and fmtmod.fmt(2e-6, zero_below=1e-6) != "0"
+        assert float(numfmt.fmt(v, 6, plain=True)) == pytest.approx(v, rel=1e-5)
+    assert numfmt.fmt(float("inf"), plain=True) == "inf" and numfmt.fmt(float("inf")) == "∞"
+    assert numfmt.fmt(-2.5) == numfmt.MINUS + "2.5" and numfmt.fmt(-2.5, plain=True) == "-2.5"
+    assert numfmt.fmt(3.0, unit="N") == "3 N" and numfmt.fmt(None, unit="N") == "—"
+    assert numfmt.fmt(1e-7, zero_below=1e-6) == "0" and numfmt.fmt(2e-6, zero_below=1e-6) != "0"
 
 
 def test_the_sampled_data_verdict_is_one_sentence_in_both_styles():
@@ -115,14 +116,14 @@ def test_the_linearised_verdict_is_one_sentence_in_both_styles():
     up = SimpleNamespace(stable=False, max_real_part=18.921834)
     assert fmtmod.linearized_verdict_text(up, "a search", plain=True) == "UNSTABLE (max Re λ = 18.9218 1/s; a search)"
     down = SimpleNamespace(stable=True, max_real_part=-2.5)
-    assert fmtmod.linearized_verdict_text(down) == f"stable (max Re λ = {fmtmod.MINUS}2.5 1/s)"
+    assert fmtmod.linearized_verdict_text(down) == f"stable (max Re λ = {numfmt.MINUS}2.5 1/s)"
 
 
 def test_tune_prints_the_reports_sampled_data_sentence():
     """`tune` and the report say the same sentence (the report in its typographic style)."""
     from lyapforce.cli.tune import render_tune
+    from lyapforce.gains.workflow import design
     from lyapforce.spec import load_problem
-    from lyapforce.workflow import design
 
     run = design(load_problem(POINT), show_progress=False)
     assert run.sampled is not None
@@ -135,18 +136,18 @@ def test_tune_prints_the_reports_sampled_data_sentence():
 def test_a_value_at_most_its_tolerance_prints_as_zero_and_says_so_on_both_sides(plain):
     tol = tol_mod.DISPLAY_LENGTH_ATOL
     below, above = 0.9 * tol, 1.1 * tol
-    zero = fmtmod.fmt_below(below, tol, unit="m", plain=plain)
+    zero = numfmt.fmt_below(below, tol, unit="m", plain=plain)
     assert zero.startswith("0 (below ") and zero.endswith(" m)")
-    assert zero == f"0 (below {fmtmod.fmt(tol, 2, unit='m', plain=plain)})"
-    assert fmtmod.fmt_below(-below, tol, unit="m", plain=plain) == zero
-    assert fmtmod.fmt_below(above, tol, unit="m", plain=plain) == fmtmod.fmt(above, 4, unit="m", plain=plain)
-    assert fmtmod.fmt_below(0.0, tol, unit="m", plain=plain) == "0 m"  # an exact zero needs no tolerance
-    assert fmtmod.fmt_below(None, tol, unit="m", plain=plain) == "—"
+    assert zero == f"0 (below {numfmt.fmt(tol, 2, unit='m', plain=plain)})"
+    assert numfmt.fmt_below(-below, tol, unit="m", plain=plain) == zero
+    assert numfmt.fmt_below(above, tol, unit="m", plain=plain) == numfmt.fmt(above, 4, unit="m", plain=plain)
+    assert numfmt.fmt_below(0.0, tol, unit="m", plain=plain) == "0 m"  # an exact zero needs no tolerance
+    assert numfmt.fmt_below(None, tol, unit="m", plain=plain) == "—"
 
 
 def test_bounds_prints_a_rounding_level_coordinate_as_zero():
     """``x = (0.3, 5.967e-16, 0.1395)`` (the issue's case) prints through format.fmt_vec."""
-    from lyapforce.bounds import Extremum, _at
+    from lyapforce.plant.bounds import Extremum, _at
 
     e = Extremum(value=3.8, x=(0.3, 5.967e-16, 0.1395), q=(-2.449, 1e-17, 2.278))
     text = _at(e)
@@ -168,7 +169,7 @@ def test_simulate_and_campaign_print_integrator_noise_as_zero_with_its_tolerance
     assert 0 < raw <= tol_mod.DISPLAY_LENGTH_ATOL  # the case: a nonzero value at rounding level
     label = "final tangential error" if command == "simulate" else "worst tangential error"
     line = next(ln for ln in text.stdout.splitlines() if ln.startswith(label))
-    assert line.split(None, 3)[-1].strip() == f"0 (below {fmtmod.fmt(tol_mod.DISPLAY_LENGTH_ATOL, 2, unit='m', plain=True)})"
+    assert line.split(None, 3)[-1].strip() == f"0 (below {numfmt.fmt(tol_mod.DISPLAY_LENGTH_ATOL, 2, unit='m', plain=True)})"
     assert not re.search(r"\de-1[0-9]", text.stdout), text.stdout
 
 
@@ -217,8 +218,8 @@ def test_check_takes_a_problem_file_with_given_bounds():
 
 
 def test_check_computes_bounds_from_the_problems_robot(tmp_path):
+    from lyapforce.gains.workflow import problem_bounds
     from lyapforce.spec import load_problem
-    from lyapforce.workflow import problem_bounds
 
     path = tmp_path / "robot.toml"
     path.write_text(ROBOT_POINT)
@@ -469,7 +470,7 @@ def test_simulate_explains_an_unevaluated_v():
 # --- progress names its stage --------------------------------------------------------------------
 
 def test_progress_bar_names_its_stage_and_updates_it():
-    from lyapforce._progress import progress_bar
+    from lyapforce.runtime.progress import progress_bar
 
     with pytest.raises(ValueError, match="stage name"):
         with progress_bar(1, "  ", show=False):
@@ -527,7 +528,7 @@ def _bar_line(label: str, *, total: int, done: int, width: int = 80) -> str:
 
     from rich.console import Console
 
-    from lyapforce._progress import progress_bar
+    from lyapforce.runtime.progress import progress_bar
 
     with progress_bar(total, label, show=True) as bar:
         bar.advance(done)

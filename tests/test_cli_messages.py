@@ -72,7 +72,7 @@ def test_controller_value_from_the_file_is_named_by_its_field(tmp_path):
 
 def test_divergence_reason_writes_x_infinity():
     from lyapforce import tolerances as tol
-    from lyapforce.simulate import _divergence
+    from lyapforce.simulation.simulate import _divergence
 
     far = np.array([tol.DIVERGENCE_DISTANCE * 2.0, 0.0, 0.0])
     reason = _divergence(far, np.zeros(3), np.zeros(3))

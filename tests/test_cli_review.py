@@ -18,8 +18,8 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
+from lyapforce.analysis.conditions import check
 from lyapforce.cli import app
-from lyapforce.conditions import check
 from lyapforce.spec import Gains, PlantBounds, load_problem
 
 runner = CliRunner()
@@ -141,8 +141,8 @@ def test_tune_with_report_says_where_the_simulations_are(tmp_path, monkeypatch):
 def test_margin_advice_names_settings_that_exist(tmp_path):
     """The sampled-bounds advice of `bounds` (its note) and of `tune` (its NOTE) is one text, and
     each setting it names is accepted where it says: problem-file fields and command flags."""
-    from lyapforce.bounds import compute_bounds
-    from lyapforce.robots import load_robot
+    from lyapforce.plant.bounds import compute_bounds
+    from lyapforce.plant.robots import load_robot
     from lyapforce.spec import BOUNDS_METHODS, default_problem
     from lyapforce.status import BoundsKind
 

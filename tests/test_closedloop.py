@@ -1,7 +1,7 @@
-"""lyapforce.closedloop: every numeric object equals the sympy derivation, and every consumer uses it.
+"""lyapforce.analysis.closedloop: every numeric object equals the sympy derivation, and every consumer uses it.
 
 Each form is compared with a *direct* evaluation of the expression of
-:func:`lyapforce.symbolic.derive` (``subs`` of exact rationals at random points, then
+:func:`lyapforce.derivation.symbolic.derive` (``subs`` of exact rationals at random points, then
 ``evalf``), not with the lambdified copy; the tolerance is
 :data:`lyapforce.tolerances.SYMBOLIC_NUMERIC_RTOL` relative to the largest entry.
 """
@@ -12,10 +12,11 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from lyapforce import attraction, closedloop, conditions, linear, polytopic, sampled, simulate
+from lyapforce.analysis import attraction, closedloop, conditions, linear, polytopic, sampled
+from lyapforce.derivation.symbolic import SYMBOLS, derive
 from lyapforce.errors import SpecError
+from lyapforce.simulation import simulate
 from lyapforce.spec import Environment, Gains, PlantBounds
-from lyapforce.symbolic import SYMBOLS, derive
 from lyapforce.tolerances import LAMBDA_MIN_FALLBACK_FRACTION, SYMBOLIC_NUMERIC_RTOL
 
 D = derive()
@@ -377,7 +378,7 @@ def test_routh_stiffness_limit_sits_exactly_on_the_eigenvalue_boundary(rng):
 
 def test_consumers_get_the_home_channel_numbers(rng):
     """linear and envelope answer with the home's channel forms (no second copy)."""
-    from lyapforce.envelope import k_max_continuous
+    from lyapforce.analysis.stiffness import k_max_continuous
 
     for _ in range(N_POINTS):
         g, beta, k, _n = _channel_point(rng)

@@ -1,7 +1,7 @@
-"""Tests of lyapforce.conditions against an independent, hand-typed numpy reference.
+"""Tests of lyapforce.analysis.conditions against an independent, hand-typed numpy reference.
 
 The reference below is typed from the derivation on purpose (the module itself takes every
-closed form from lyapforce.symbolic): agreement of the two is the cross-check. The property
+closed form from lyapforce.derivation.symbolic): agreement of the two is the cross-check. The property
 tests build the full 7×7 P (30) and F (27) with a Christoffel-consistent C and check
 P ≻ 0 and V̇ = zᵀ(PF + ½Ṗ)z ≤ −(bound (38)) for random inertias allowed by (28), (37).
 """
@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from lyapforce import Gains, PlantBounds, SpecError
-from lyapforce.conditions import (
+from lyapforce.analysis.conditions import (
     EQUATIONS,
     build_certificate,
     certificate_failures,
@@ -392,7 +392,7 @@ def test_region_grid_shrinks_with_phi():
 
 
 def test_plot_certified_region(tmp_path):
-    from lyapforce.plots import plot_certified_region
+    from lyapforce.presentation.plots import plot_certified_region
 
     regs = [
         certified_region_grid(1.0, 5.0, PlantBounds(lambda_max=6, phi=phi), kp_range=(50, 4000), kd_range=(5, 400), n_kp=40, n_kd=40)

@@ -1,7 +1,7 @@
 """The control laws (16) and (9)+(11): generated from the derivation, run by both loops.
 
-The simulation's laws are the functions :mod:`lyapforce._codegen` generates from
-:func:`lyapforce.symbolic.derive` (``_forms.control_laws``). They are checked here against a
+The simulation's laws are the functions :mod:`lyapforce.derivation.codegen` generates from
+:func:`lyapforce.derivation.symbolic.derive` (``results.control_laws``). They are checked here against a
 direct sympy evaluation of the derivation's expressions, against an independent numpy
 evaluation of the paper's operational-space laws pulled back with (3a)-(3d), by the residual of
 (10), and compiled (numba) against the same functions run by Python.
@@ -14,9 +14,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from lyapforce import _fastsim, _forms
-from lyapforce._codegen import derived_laws
-from lyapforce.symbolic import derive
+from lyapforce.derivation import results
+from lyapforce.derivation.codegen import derived_laws
+from lyapforce.derivation.symbolic import derive
+from lyapforce.simulation import fastsim as _fastsim
 
 #: The generated functions against sympy's evaluation of the same expression (both in double
 #: precision; the orders of the operations differ).
@@ -61,7 +62,7 @@ def _sympy(expr, v: dict, d) -> np.ndarray:
 
 @pytest.mark.parametrize("key,obj", [("paper", "tau_16"), ("full", "tau_9")], ids=["16", "9+11"])
 def test_generated_laws_equal_the_derivation_at_random_points(rng, key: str, obj: str) -> None:
-    laws, d = _forms.control_laws(), derive()
+    laws, d = results.control_laws(), derive()
     law, params = getattr(laws, key), laws.parameters[key]
     for _ in range(5):
         v = _point(rng)
@@ -73,7 +74,7 @@ def test_generated_laws_equal_the_derivation_at_random_points(rng, key: str, obj
 
 def test_paper_law_is_J_transpose_u_of_16(rng) -> None:
     """tau = J^T u with u of (16) as printed and g = J^-T g_Q (3c), evaluated with numpy."""
-    laws = _forms.control_laws()
+    laws = results.control_laws()
     for _ in range(10):
         v = _point(rng)
         g = np.linalg.solve(v["J"].T, v["g_Q"])
@@ -85,7 +86,7 @@ def test_paper_law_is_J_transpose_u_of_16(rng) -> None:
 
 def test_full_law_is_J_transpose_u_of_9_and_gives_10(rng) -> None:
     """tau = J^T u of (9) with (3a)-(3c), and the plant (1) under it obeys M_d xddot = u~ (10)."""
-    laws, d = _forms.control_laws(), derive()
+    laws, d = results.control_laws(), derive()
     for _ in range(10):
         v = _point(rng)
         J, BQ = v["J"], v["B_Q"]
@@ -109,7 +110,7 @@ def test_full_law_is_J_transpose_u_of_9_and_gives_10(rng) -> None:
 
 def test_laws_derived_in_process_are_the_shipped_ones(rng) -> None:
     """The fallback (no usable shipped module) generates the same source, hence the same numbers."""
-    shipped = _forms.control_laws()
+    shipped = results.control_laws()
     assert shipped.source == "shipped"
     laws, digest = derived_laws()
     assert digest == shipped.source_hash
@@ -124,7 +125,7 @@ def test_laws_derived_in_process_are_the_shipped_ones(rng) -> None:
 @pytest.mark.parametrize("law", [0, 1], ids=["16", "9+11"])
 def test_compiled_law_is_the_generated_function(rng, law: int) -> None:
     """The kernels' law (numba) returns what the Python loop's law returns, to rounding."""
-    laws = _forms.control_laws()
+    laws = results.control_laws()
     fn, key = (laws.paper, "paper") if law == 0 else (laws.full, "full")
     for _ in range(5):
         v = _point(rng)
@@ -138,7 +139,7 @@ def test_compiled_law_is_the_generated_function(rng, law: int) -> None:
 def test_compiled_kernels_are_cached_per_law_source(monkeypatch) -> None:
     """numba does not see a change of the generated module: every kernel that runs a law keys
     its disk cache on the laws' source hash, so new laws never load the old machine code."""
-    laws = _forms.control_laws()
+    laws = results.control_laws()
     _fastsim.warm_up()
     for kernel in (_fastsim._law, _fastsim._cont_deriv, _fastsim._digital, _fastsim._continuous):
         if not kernel.signatures:  # _law and _cont_deriv compile inside the loops
@@ -160,10 +161,10 @@ def test_kernels_compiled_for_other_laws_are_not_ready() -> None:
 
     code = (
         "import dataclasses\n"
-        "from lyapforce import _forms\n"
-        "real = _forms.control_laws()\n"
-        "_forms.control_laws = lambda: dataclasses.replace(real, source_hash='0' * 64)\n"
-        "from lyapforce import _fastsim\n"
+        "from lyapforce.derivation import results\n"
+        "real = results.control_laws()\n"
+        "results.control_laws = lambda: dataclasses.replace(real, source_hash='0' * 64)\n"
+        "from lyapforce.simulation import fastsim as _fastsim\n"
         "print(_fastsim.is_ready())\n"
     )
     _fastsim.warm_up()  # the kernels of the shipped laws are on disk

@@ -89,8 +89,8 @@ RAW_DERIVATION_CODE = re.compile(r"\*\*|\bVdot\b|sdot|\^T\b|Q38\[|\w\*\w")
 
 def test_theory_page_text_is_prose_not_derivation_code() -> None:
     """Errata notes, assumptions, origins and identity statements go through format.prose."""
-    from lyapforce._forms import derivation_report
-    from lyapforce.format import prose
+    from lyapforce.derivation.results import derivation_report
+    from lyapforce.presentation.format import prose
 
     report = derivation_report()
     text = lyapforce_docs.derivation_text(report)

@@ -28,25 +28,19 @@ import numpy as np
 import pytest
 import scipy.optimize
 
-from lyapforce.envelope import (
-    EnvelopeStatus,
-    approach_runs,
-    approach_speed_max,
-    confirm_approach,
-    envelope,
-    k_max_continuous,
-    k_max_sampled,
-)
-from lyapforce.errors import SpecError
-from lyapforce.linear import closed_loop_matrix, hurwitz_margin
-from lyapforce.robots import PointRobot
-from lyapforce.sampled import (
+from lyapforce.analysis.linear import closed_loop_matrix, hurwitz_margin
+from lyapforce.analysis.sampled import (
     SamplePeriodConstraint,
     discrete_closed_loop,
     sensor_chain,
     sensor_closed_loop,
 )
-from lyapforce.simulate import SensorModel, simulate
+from lyapforce.analysis.stiffness import k_max_continuous, k_max_sampled
+from lyapforce.errors import SpecError
+from lyapforce.gains.envelope import envelope
+from lyapforce.plant.robots import PointRobot
+from lyapforce.simulation.approach import approach_runs, approach_speed_max, confirm_approach
+from lyapforce.simulation.simulate import SensorModel, simulate
 from lyapforce.spec import (
     ControllerSpec,
     Environment,
@@ -56,6 +50,7 @@ from lyapforce.spec import (
     SimulationSpec,
     problem_from_dict,
 )
+from lyapforce.status import EnvelopeStatus
 
 #: Relative step either side of a limit.
 SIDE = 1e-3
@@ -231,7 +226,7 @@ def test_k_max_sampled_finds_a_nyquist_band_narrower_than_the_scan_ratio():
     # The default problem's gains on β = 20 kg: k_D T/β = 0.025, the band of instability below
     # β(π/T)² is 1 % wide, under the scan's 4.4 % step, and the loop is stable again above it.
     # The scan checks the band explicitly (nyquist_band_stiffness), so k_max is its lower edge.
-    from lyapforce._scan import SCAN_RATIO
+    from lyapforce.analysis.scan import SCAN_RATIO
 
     beta, T = 20.0, 1e-3
     g = Gains(5000.0, 500.0, 0.0, 4.83)
@@ -517,8 +512,8 @@ def test_cli_envelope_bad_input_exit_2(args, field):
 
 # --------------------------------------------------------------------------- the workflow
 def test_design_checks_given_gains_with_the_sensor_in_the_loop():
+    from lyapforce.gains.workflow import design
     from lyapforce.status import SamplePeriodStatus
-    from lyapforce.workflow import design
 
     g = Gains(1000.0, 100.0, 4.0, 5.0)
     p = _point_problem(stiffness=(1e4, 4e4))
@@ -532,8 +527,8 @@ def test_design_checks_given_gains_with_the_sensor_in_the_loop():
 @pytest.mark.slow
 def test_tune_names_the_sensor_when_it_blocks():
     from lyapforce.errors import InfeasibleError
+    from lyapforce.gains.workflow import design
     from lyapforce.spec import Range, load_problem
-    from lyapforce.workflow import design
 
     p = load_problem("examples/point_mass.toml")
     p = replace(p, limits=replace(p.limits, kf=Range(2.0, 5.0, "limits.kf")),
@@ -579,7 +574,7 @@ def test_cli_simulate_sensor_and_integral_flags():
 
 # --------------------------------------------------------------------------- design requirement
 def test_given_gains_are_checked_against_max_force_and_approach_speed():
-    from lyapforce.workflow import design
+    from lyapforce.gains.workflow import design
 
     g = Gains(2000.0, 150.0, 0.5, 5.0)
     p = _point_problem(stiffness=(1e4, 1e4), duration=1.5, max_force=25.0)
@@ -594,8 +589,8 @@ def test_given_gains_are_checked_against_max_force_and_approach_speed():
 @pytest.mark.slow
 def test_tune_meets_max_force_and_approach_speed_or_names_the_blocking_limit():
     from lyapforce.errors import InfeasibleError
+    from lyapforce.gains.workflow import design
     from lyapforce.spec import load_problem
-    from lyapforce.workflow import design
 
     p = load_problem("examples/point_mass.toml")
     # the first design reaches 0.346 m/s without a bounce; 0.5 m/s and 150 N need more damping
@@ -637,7 +632,7 @@ def test_linearised_approach_is_the_exact_response_of_the_point_mass(variant, se
 
 def test_certified_gains_are_stable_on_every_surface(rng):
     # (41)-(43) need k_I/k'_F < ρ < k_D/λ_M, hence k'_F k_D > λ_M k_I: k_max_continuous is None.
-    from lyapforce.conditions import check_many
+    from lyapforce.analysis.conditions import check_many
 
     pb = PlantBounds(lambda_max=6.0, phi=4.0, lambda_min=2.0)
     G = 10 ** rng.uniform([2, 1, -1, -1], [4, 3, 0.7, 1.7], size=(4000, 4))
@@ -653,7 +648,7 @@ def test_certified_gains_are_stable_on_every_surface(rng):
 
 
 def test_python_only_reason_names_each_feature_beyond_the_printed_law():
-    from lyapforce.simulate import python_only_reason
+    from lyapforce.simulation.simulate import python_only_reason
 
     ideal = SensorModel()
     assert python_only_reason(ideal, ControllerSpec()) is None
@@ -726,7 +721,7 @@ def test_free_space_instability_is_named_not_a_loss_of_contact(tmp_path):
 def test_contact_instability_at_every_stiffness_is_named():
     # A slow filter and a long delay on the force signal: stable in free space, unstable in
     # contact at every (β, k) of the grid (independently: the sampled verdict there).
-    from lyapforce.sampled import sampled_verdict
+    from lyapforce.analysis.sampled import sampled_verdict
 
     g, s = Gains(1000.0, 100.0, 4.0, 5.0), SensorSpec(cutoff_hz=5.0, delay_samples=10)
     pb = PlantBounds(lambda_max=6.0, phi=0.0, lambda_min=2.0)
@@ -785,8 +780,8 @@ def test_envelope_text_says_which_loop_and_which_speed(tmp_path):
 
 
 def test_figure_names_a_limit_above_the_plotted_range_instead_of_drawing_it():
-    from lyapforce.envelope import FIGURE_STIFFNESS
-    from lyapforce.plots import plot_envelope
+    from lyapforce.presentation.plots import plot_envelope
+    from lyapforce.simulation.approach import FIGURE_STIFFNESS
 
     p = replace(_point_problem(stiffness=(5e3, 2e4), duration=0.5),
                 gains=Gains(2000.0, 150.0, 0.0, 5.0))  # k_F = 0: k_max near β(π/T)²
@@ -852,7 +847,7 @@ def test_simulate_flags_are_the_problem_keys(tmp_path):
 
 
 def test_library_runs_check_the_sensor_at_an_overridden_period(tmp_path):
-    from lyapforce.campaign import campaign_size
+    from lyapforce.simulation.campaign import campaign_size
     from lyapforce.spec import load_problem
 
     p = load_problem(_write(tmp_path, _C100))
@@ -869,9 +864,9 @@ def test_library_runs_check_the_sensor_at_an_overridden_period(tmp_path):
 # --------------------------------------------------------------------------- tune's requirement text
 def test_tune_text_and_json_state_the_requirement_and_both_sets_of_limits():
     from lyapforce.cli.tune import render_tune, tune_json
-    from lyapforce.envelope import EnvelopeRequirement
+    from lyapforce.gains.requirement import EnvelopeRequirement
+    from lyapforce.gains.workflow import design
     from lyapforce.spec import Range, load_problem
-    from lyapforce.workflow import design
 
     p = load_problem("examples/point_mass.toml")
     d = design(p)
@@ -948,7 +943,7 @@ def test_ur5_sensor_example_envelope_runs_with_the_sensor_in_the_loop():
 def test_figure_draws_the_approach_limit_over_the_stiffness_range_it_covers():
     """approach_speed_max is the worst case over k in [k_min, k_max]: its line spans that range
     only, not stiffnesses where contact is lost at any speed."""
-    from lyapforce.plots import plot_envelope
+    from lyapforce.presentation.plots import plot_envelope
 
     p = _point_problem(stiffness=(5e3, 2e4), duration=0.5)
     env = envelope(p, confirm=False)

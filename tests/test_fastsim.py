@@ -17,10 +17,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from lyapforce import _fastsim
 from lyapforce import tolerances as tol
 from lyapforce.errors import SpecError
-from lyapforce.robots import (
+from lyapforce.plant.robots import (
     PinocchioRobot,
     PointRobot,
     example_robot_data_dir,
@@ -28,7 +27,8 @@ from lyapforce.robots import (
     puma560,
     ur5,
 )
-from lyapforce.simulate import (
+from lyapforce.simulation import fastsim as _fastsim
+from lyapforce.simulation.simulate import (
     SensorModel,
     _make_law,
     _run_compiled,
@@ -166,7 +166,7 @@ CASES = {
 @pytest.fixture(scope="module")
 def ur5_setup():
     problem = default_problem()
-    from lyapforce.robots import load_robot
+    from lyapforce.plant.robots import load_robot
 
     return problem, load_robot(problem.robot)
 

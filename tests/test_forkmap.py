@@ -1,4 +1,4 @@
-"""lyapforce._forkmap: independent work side by side in forked processes."""
+"""lyapforce.runtime.forkmap: independent work side by side in forked processes."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import warnings
 
 import pytest
 
-from lyapforce import _forkmap
-from lyapforce._forkmap import fork_map, fork_workers
 from lyapforce.errors import UnreachableWorkspaceError
+from lyapforce.runtime import forkmap as _forkmap
+from lyapforce.runtime.forkmap import fork_map, fork_workers
 
 needs_fork = pytest.mark.skipif(fork_workers(2, 2) < 2, reason="this platform has no fork start method")
 

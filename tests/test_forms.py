@@ -1,4 +1,4 @@
-"""The derivation's results shipped with the package (lyapforce/_derived.py).
+"""The derivation's results shipped with the package (lyapforce/derivation/_derived.py).
 
 The shipped module must be exactly what a fresh derivation generates (text equality), its
 forms must evaluate bit for bit like ``sympy.lambdify`` of the fresh derivation, and a damaged
@@ -19,26 +19,27 @@ import pytest
 from typer.testing import CliRunner
 
 import lyapforce
-from lyapforce import _forms
-from lyapforce._codegen import derived_forms, module_source, report_of, write_module
 from lyapforce.cli import app
-from lyapforce.symbolic import derive
+from lyapforce.derivation import forms as _forms
+from lyapforce.derivation import results
+from lyapforce.derivation.codegen import derived_forms, module_source, report_of, write_module
+from lyapforce.derivation.symbolic import derive
 
 PACKAGE = Path(_forms.__file__).resolve().parent
 SHIPPED = PACKAGE / _forms.SHIPPED_MODULE
-REGENERATE = "regenerate with `python -m lyapforce._codegen`"
+REGENERATE = "regenerate with `python -m lyapforce.derivation.codegen`"
 
 
 def test_shipped_module_equals_a_fresh_derivation():
     assert module_source() == SHIPPED.read_text(encoding="utf-8"), f"stale {SHIPPED.name}: {REGENERATE}"
     status = _forms.shipped_status()
     assert status.usable, status.reason
-    assert _forms.numeric_forms().source == "shipped"
+    assert results.numeric_forms().source == "shipped"
 
 
 def test_shipped_report_is_the_derivations():
     """Verdicts, conditions, proofs and LaTeX come from the derivation, not from a table."""
-    report = _forms.derivation_report()
+    report = results.derivation_report()
     doc = dict(report["document"])
     assert doc.pop("source") == "shipped" and doc.pop("seconds") >= 0
     fresh = report_of(derive())
@@ -61,7 +62,7 @@ def _random_arguments(rng: np.random.Generator, batch: tuple[int, ...]) -> dict[
 @pytest.mark.parametrize("batch", [(), (40,)], ids=["one point", "batch of 40"])
 def test_shipped_forms_equal_lambdified_derivation_bitwise(batch):
     """Same printed arithmetic as sympy.lambdify(..., cse=True): equal to the last bit."""
-    shipped, fresh = _forms.numeric_forms(), derived_forms()
+    shipped, fresh = results.numeric_forms(), derived_forms()
     assert shipped.source == "shipped" and fresh.source == "derived"
     assert list(shipped) == list(fresh)
     kw = _random_arguments(np.random.default_rng(7), batch)
@@ -73,9 +74,9 @@ def test_shipped_forms_equal_lambdified_derivation_bitwise(batch):
 
 
 def test_symbolic_reexports_the_one_loader():
-    from lyapforce import symbolic
+    from lyapforce.derivation import symbolic
 
-    assert symbolic.numeric_forms is _forms.numeric_forms is lyapforce.numeric_forms
+    assert results.numeric_forms is lyapforce.numeric_forms
     assert tuple(symbolic.SYMBOLS) == _forms.SCALAR_ARGUMENTS
 
 
@@ -90,7 +91,7 @@ def package_copy(tmp_path: Path) -> Path:
 def test_intact_copy_is_usable(package_copy):
     status, mod = _forms.load_shipped(package_copy)
     assert status.usable and mod is not None and status.source_hash == _forms.source_hash()
-    assert set(mod.FORMS) == set(_forms.numeric_forms())
+    assert set(mod.FORMS) == set(results.numeric_forms())
 
 
 def test_damaged_module_is_not_trusted(package_copy):
@@ -127,11 +128,11 @@ def test_missing_module_and_failing_module(package_copy):
 
 def test_unusable_shipped_results_fall_back_to_the_derivation(monkeypatch):
     bad = _forms.ShippedStatus(False, "test", "")
-    monkeypatch.setattr(_forms, "_load", lambda: (bad, None))
-    forms = _forms.numeric_forms.__wrapped__()
+    monkeypatch.setattr(results, "cached_shipped", lambda: (bad, None))
+    forms = results.numeric_forms.__wrapped__()
     assert forms.source == "derived"
     assert bool(forms.conditions["42"](rho=1.0, kf=0.5, ki=1.0)) is True
-    assert _forms.derivation_report()["document"]["source"] == "derived"
+    assert results.derivation_report()["document"]["source"] == "derived"
 
 
 def test_write_module_is_atomic_and_readable(tmp_path):

@@ -171,15 +171,15 @@ def test_region_grid_matches_the_window(job: JobResult):
 def test_beyond_exact_against_certified(job: JobResult):
     """The certified share equals an independent count on the region's grid.
 
-    Counted twice: with ``lyapforce.linear``'s vectorised functions, and with the
+    Counted twice: with ``lyapforce.analysis.linear``'s vectorised functions, and with the
     Routh-Hurwitz condition and the ρ window typed in this file (points within a relative
     1e-6 of either boundary are left out of the second count).
     """
-    from lyapforce import linear
+    from lyapforce.analysis import linear
 
     bb, r, env = job.beyond, job.region, job.problem.environment
     assert bb is not None and r is not None
-    b = bb.comparison  # lyapforce.linear.RegionComparison, as the module computed it
+    b = bb.comparison  # lyapforce.analysis.linear.RegionComparison, as the module computed it
     lM, phi, k_max = job.bounds.plant.lambda_max, job.bounds.plant.phi, env.stiffness_max
     KP, KD = np.meshgrid(r.kp, r.kd)
     stable = linear.isotropic_stable(KP, KD, r.kf, r.ki, lM, k_max)
@@ -225,8 +225,8 @@ def test_beyond_linearized_verdict_and_polytopic_certificate(job: JobResult):
 
 
 def test_beyond_region_of_attraction_matches_attraction(job: JobResult):
-    """Positive, ordered, inside e_max, and what lyapforce.attraction gives when called directly."""
-    from lyapforce.attraction import region_of_attraction
+    """Positive, ordered, inside e_max, and what lyapforce.analysis.attraction gives when called directly."""
+    from lyapforce.analysis.attraction import region_of_attraction
     from lyapforce.spec import PlantBounds
 
     bb, p, g = job.beyond, job.problem, job.design.gains
@@ -248,7 +248,7 @@ def test_beyond_region_of_attraction_matches_attraction(job: JobResult):
 
 def test_beyond_largest_sample_period(job: JobResult):
     """Stable just inside each limit, unstable just outside; the delay costs period."""
-    from lyapforce.sampled import sampled_verdict
+    from lyapforce.analysis.sampled import sampled_verdict
     from lyapforce.spec import PlantBounds
 
     bb, env, g = job.beyond, job.problem.environment, job.design.gains
@@ -349,7 +349,7 @@ def test_every_verdict_carries_its_scope(job: JobResult):
 
 
 def test_runs_carry_the_simulation_s_metrics(job: JobResult):
-    """Peak force and contact losses come from lyapforce.simulate's own metrics; the campaign's
+    """Peak force and contact losses come from lyapforce.simulation.simulate's own metrics; the campaign's
     worst peak is the largest of its runs'."""
     for run in job.runs:
         m = run.metrics
@@ -359,7 +359,7 @@ def test_runs_carry_the_simulation_s_metrics(job: JobResult):
         assert m.peak_force >= float(np.max(run.trace.force)) - 1e-9 * m.peak_force
         assert run.lost_contact == (m.contact_losses > 0)
         assert m.contact_loss_time >= 0.0 and (m.contact_loss_time > 0) <= (m.contact_losses > 0)
-    from lyapforce.job import job_document
+    from lyapforce.export.report_json import job_document
 
     c = job.campaign
     assert c is not None
@@ -383,7 +383,7 @@ def test_campaign_scope_names_the_controller_it_ran(job: JobResult):
     single runs do: a campaign at T > 0 is a digital controller, never "continuous-time"."""
     import dataclasses
 
-    from lyapforce.job import job_document
+    from lyapforce.export.report_json import job_document
     from lyapforce.status import TimeModel
 
     c = job.campaign
@@ -406,7 +406,8 @@ def test_envelope_stage_holds_the_envelope_of_the_job_s_gains(job: JobResult):
     the shipped schema."""
     import jsonschema
 
-    from lyapforce.job import ENVELOPE_QUICK_NOTE, SCHEMA_PATH, job_document
+    from lyapforce.export.report_json import SCHEMA_PATH, job_document
+    from lyapforce.job import ENVELOPE_QUICK_NOTE
 
     env = job.envelope
     assert env is not None and env.gains == job.design.gains
@@ -446,7 +447,9 @@ def test_envelope_that_cannot_be_computed_is_none_with_a_note(job: JobResult, mo
     assert len(notes) == 1 and notes[0].startswith("envelope: not computed:")
     assert "simulation.start_offset" in notes[0]
     bare = jobmod.dataclasses.replace(job, envelope=None)
-    assert jobmod.job_document(bare)["envelope"] is None
+    from lyapforce.export.report_json import job_document
+
+    assert job_document(bare)["envelope"] is None
 
 
 def _only_the_design_stages(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -465,9 +468,9 @@ def test_timings_of_a_design_handed_in_are_its_real_time(monkeypatch: pytest.Mon
     (microseconds for what took seconds); without the times they say the time is not known."""
     import time
 
+    from lyapforce.gains.workflow import design, problem_bounds
     from lyapforce.job import HANDED_IN_TIMED, HANDED_IN_UNTIMED
     from lyapforce.report._context import build_context
-    from lyapforce.workflow import design, problem_bounds
 
     _only_the_design_stages(monkeypatch)
     problem = load_problem(POINT_MASS)
@@ -501,7 +504,7 @@ def test_timings_of_a_design_handed_in_are_its_real_time(monkeypatch: pytest.Mon
 )
 def test_designed_seconds_that_make_no_sense_are_refused(kwargs, message, monkeypatch):
     from lyapforce.errors import SpecError
-    from lyapforce.workflow import design
+    from lyapforce.gains.workflow import design
 
     problem = load_problem(POINT_MASS)
     if message != "pass designed too":

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from lyapforce import linear as L
-from lyapforce.conditions import check
+from lyapforce.analysis import linear as L
+from lyapforce.analysis.conditions import check
 from lyapforce.errors import SpecError
 from lyapforce.spec import Environment, Gains, PlantBounds
 

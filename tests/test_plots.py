@@ -13,17 +13,17 @@ from matplotlib.contour import ContourSet
 from test_report import synthetic_campaign, synthetic_job
 from test_simulate import POINT_GAINS, point_problem
 
+from lyapforce.analysis.linear import region_comparison
 from lyapforce.job import Run
-from lyapforce.linear import region_comparison
-from lyapforce.plots import (
+from lyapforce.presentation.plots import (
     NORMAL_ERROR_LABEL,
     plot_campaign,
     plot_region_grid,
     plot_simulation,
-    trace_of,
 )
 from lyapforce.report.figures import runs_figure
-from lyapforce.simulate import simulate
+from lyapforce.simulation.simulate import simulate
+from lyapforce.simulation.traces import trace_of
 
 
 # --------------------------------------------------------------------------- campaign
@@ -134,8 +134,8 @@ def test_cli_and_report_simulation_figures_use_one_normal_error_sign(contact_run
 
 
 def test_plot_certified_region_draws_the_exact_stable_set_when_given():
-    from lyapforce.conditions import certified_region_grid
-    from lyapforce.plots import plot_certified_region
+    from lyapforce.analysis.conditions import certified_region_grid
+    from lyapforce.presentation.plots import plot_certified_region
 
     job = synthetic_job()
     b, r = job.bounds.plant, job.region
@@ -156,7 +156,8 @@ def test_v_panel_of_a_digital_run_says_it_is_for_reference_only():
 
     import numpy as np
 
-    from lyapforce.plots import Trace, simulation_figure
+    from lyapforce.presentation.plots import simulation_figure
+    from lyapforce.simulation.traces import Trace
 
     t = np.linspace(0.0, 1.0, 50)
     base = Trace(t=t, force=10 + 0 * t, force_desired=10.0, normal_error=0 * t, tangential_error=0 * t,

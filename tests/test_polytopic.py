@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lyapforce import linear as L
-from lyapforce import polytopic as P
+from lyapforce.analysis import linear as L
+from lyapforce.analysis import polytopic as P
 from lyapforce.errors import CertificateError, SpecError
 from lyapforce.spec import Gains, PlantBounds
 

@@ -1,4 +1,4 @@
-"""Proven plant bounds (lyapforce.proof) against independent floating-point evaluations.
+"""Proven plant bounds (lyapforce.plant.proof) against independent floating-point evaluations.
 
 The independent reference is Pinocchio itself: the IK of :meth:`Robot.ik`, ``B`` and the
 exact ``∂B/∂x`` of :meth:`Robot.dB_dx` and σ_min(J) by numpy's SVD, at random points of
@@ -16,12 +16,12 @@ import numpy as np
 import pytest
 from flint import arb, arb_mat
 
-from lyapforce import proof
 from lyapforce import spec as _spec
-from lyapforce._intervals import ChainEvaluator, QMat, chain_from_pinocchio, hull, jet
-from lyapforce.bounds import compute_bounds, phi_unit
 from lyapforce.errors import LyapforceError, SingularWorkspaceError, SpecError
-from lyapforce.robots import BRANCHES, SUGGESTED_WORKSPACES, PointRobot, panda, puma560, ur5
+from lyapforce.plant import proof
+from lyapforce.plant.bounds import compute_bounds, phi_unit
+from lyapforce.plant.intervals import ChainEvaluator, QMat, chain_from_pinocchio, hull, jet
+from lyapforce.plant.robots import BRANCHES, SUGGESTED_WORKSPACES, PointRobot, panda, puma560, ur5
 from lyapforce.spec import Workspace
 
 #: Relative slack for comparing floating-point samples with proven bounds (the samples carry
@@ -34,7 +34,7 @@ def arms():
     return {"ur5": ur5(), "panda": panda(), "puma560": puma560()}
 
 
-#: Named IK branches (whatever lyapforce.robots calls them), not the catch-alls.
+#: Named IK branches (whatever lyapforce.plant.robots calls them), not the catch-alls.
 NAMED_BRANCHES = tuple(b for b in BRANCHES if b not in ("any", "worst"))
 #: The UR5's own branches: shoulder × elbow where lyapforce names them so (issue 11).
 UR5_BRANCHES = tuple(getattr(_spec, "ARM_BRANCHES", NAMED_BRANCHES))

@@ -14,11 +14,12 @@ import json
 import pytest
 from typer.testing import CliRunner
 
-from lyapforce import errors, proof
+from lyapforce import errors
 from lyapforce.cli import app
 from lyapforce.cli.bounds import EXIT_PROOF_INCOMPLETE
 from lyapforce.errors import ProofBudgetError, SpecError
-from lyapforce.robots import example_robot_data_dir
+from lyapforce.plant import proof
+from lyapforce.plant.robots import example_robot_data_dir
 from lyapforce.spec import BOUNDS_METHODS, Workspace, problem_from_dict, problem_json_schema
 from lyapforce.status import BoundsKind, theorem_scope
 
@@ -136,7 +137,7 @@ def test_urdf_without_workspace_is_refused() -> None:
 
 
 def test_point_model_proof_reproduces_its_closed_forms_from_outside() -> None:
-    from lyapforce.robots import PointRobot
+    from lyapforce.plant.robots import PointRobot
 
     code, out, err = _run("--robot", "point", "--proof", "--json")
     assert code == 0, err
@@ -180,7 +181,7 @@ def test_workspace_method_is_validated_strictly() -> None:
 
 
 def test_error_ball_leaving_the_box_is_refused_for_proven_bounds() -> None:
-    from lyapforce.workflow import problem_bounds
+    from lyapforce.gains.workflow import problem_bounds
 
     # Equilibrium z = 0.15 - f/k and e_max = 0.05: the box's floor at 0.12 cuts the ball.
     ws = {**_POINT_DOC["workspace"], "lower": [0.3, -0.15, 0.12]}
@@ -197,7 +198,7 @@ def proven_job():
 
 
 def test_problem_asking_for_proven_bounds_designs_on_them(proven_job) -> None:
-    from lyapforce.job import job_document
+    from lyapforce.export.report_json import job_document
     from lyapforce.report.wording import summary_groups, verdict_text
 
     d = proven_job.design
@@ -260,7 +261,8 @@ def test_ur5_proven_example_job_and_report_say_proven(monkeypatch: pytest.Monkey
     from pathlib import Path
 
     import lyapforce.job as job_module
-    from lyapforce.job import job_document, run_job
+    from lyapforce.export.report_json import job_document
+    from lyapforce.job import run_job
     from lyapforce.report.wording import summary_groups, verdict_text
     from lyapforce.spec import load_problem
 

@@ -25,11 +25,11 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
-from lyapforce._io import OutputError, atomic_write, atomic_write_many, check_writable
 from lyapforce.cli import app
 from lyapforce.cli._common import BROKEN_PIPE, INTERRUPTED, guarded
 from lyapforce.errors import SimulationError, SolverInaccurateWarning, SpecError, WorkLimitError
-from lyapforce.limits import (
+from lyapforce.runtime.io import OutputError, atomic_write, atomic_write_many, check_writable
+from lyapforce.runtime.limits import (
     MAX_CAMPAIGN_RUNS,
     allow_large_work,
     check_campaign,
@@ -144,7 +144,7 @@ class TestInterrupts:
         assert r.stderr == "error: interrupted.\n"
 
     def test_deferred_sigint_is_raised_after_the_block(self) -> None:
-        from lyapforce.campaign import _sigint_deferred
+        from lyapforce.simulation.campaign import _sigint_deferred
 
         reached_end = False
         with pytest.raises(KeyboardInterrupt):
@@ -222,8 +222,8 @@ class TestInterrupts:
     def test_an_interrupt_inside_a_compiled_kernel_is_an_interrupt(self) -> None:
         # numba calls back into Python (to unpickle cached code or build an exception); a
         # SIGINT there surfaces as SystemError caused by KeyboardInterrupt (seen in CI).
-        from lyapforce import _fastsim
         from lyapforce.errors import interrupted
+        from lyapforce.simulation import fastsim as _fastsim
 
         def kernel() -> None:
             try:
@@ -458,7 +458,7 @@ class TestUrdfInput:
 
     def test_parser_output_is_held_and_truncated(self, capfd: pytest.CaptureFixture[str]) -> None:
         from lyapforce.errors import RobotModelError
-        from lyapforce.robots import PARSER_SAYS_MAX, load_urdf
+        from lyapforce.plant.robots import PARSER_SAYS_MAX, load_urdf
 
         with pytest.raises(RobotModelError, match="the URDF parser said") as info:
             load_urdf("/etc/passwd", "tool0")
@@ -644,7 +644,7 @@ class TestScheduler:
                              ids=["tls", "ucx", "inproc", "no-port", "no-host", "port-range", "port-text",
                                   "empty"])
     def test_bad_addresses_refused_before_connecting(self, address: str) -> None:
-        from lyapforce.campaign import scheduler_address
+        from lyapforce.simulation.campaign import scheduler_address
 
         with pytest.raises(SpecError, match="--scheduler"):
             scheduler_address(address)
@@ -656,12 +656,12 @@ class TestScheduler:
         assert time.perf_counter() - t0 < 10.0
 
     def test_plain_host_port_is_tcp(self) -> None:
-        from lyapforce.campaign import scheduler_address
+        from lyapforce.simulation.campaign import scheduler_address
 
         assert scheduler_address("localhost:8786") == ("tcp://localhost:8786", "localhost", 8786)
 
     def test_silent_peer_times_out(self) -> None:
-        from lyapforce.campaign import DaskSession
+        from lyapforce.simulation.campaign import DaskSession
 
         with _server(None) as port:
             t0 = time.perf_counter()
@@ -672,14 +672,14 @@ class TestScheduler:
     @pytest.mark.parametrize("reply", [b"HTTP/1.1 400 Bad Request\r\n\r\n", b"\xff" * 8, b"\x00" * 8],
                              ids=["http", "huge-length", "zero-length"])
     def test_non_dask_service_refused_without_allocating(self, reply: bytes) -> None:
-        from lyapforce.campaign import DaskSession
+        from lyapforce.simulation.campaign import DaskSession
 
         with _server(reply) as port:
             with pytest.raises(SimulationError, match="does not speak the Dask protocol"):
                 DaskSession(f"tcp://127.0.0.1:{port}", 0, connect_timeout=2.0).__enter__()
 
     def test_closed_port(self) -> None:
-        from lyapforce.campaign import DaskSession
+        from lyapforce.simulation.campaign import DaskSession
 
         with _server(None) as port:
             pass  # closed again: nothing listens there now
@@ -690,7 +690,7 @@ class TestScheduler:
 # ------------------------------------------------------------------ 7: work caps
 class TestCaps:
     def test_tiny_sample_period_refused_before_any_work(self) -> None:
-        from lyapforce.simulate import simulate
+        from lyapforce.simulation.simulate import simulate
 
         t0 = time.perf_counter()
         with pytest.raises(WorkLimitError, match="--force") as info:
@@ -722,7 +722,7 @@ class TestCaps:
             check_simulation(1001.0, 1e-3)
 
     def test_force_does_not_lift_the_memory_limit(self, monkeypatch: pytest.MonkeyPatch) -> None:
-        import lyapforce.limits as limits
+        import lyapforce.runtime.limits as limits
 
         monkeypatch.setattr(limits, "physical_memory", lambda: 1e9)  # a 1 GB machine
         with allow_large_work():
@@ -742,7 +742,12 @@ class TestCaps:
         assert len(r.stderr.splitlines()) == 1 and time.perf_counter() - t0 < 10.0
 
     def test_workers_cap_on_both_sides(self) -> None:
-        from lyapforce.limits import HARD_WORKERS_PER_CPU, WORKERS_PER_CPU, check_workers, cpu_count
+        from lyapforce.runtime.limits import (
+            HARD_WORKERS_PER_CPU,
+            WORKERS_PER_CPU,
+            check_workers,
+            cpu_count,
+        )
 
         cap, hard = WORKERS_PER_CPU * cpu_count(), HARD_WORKERS_PER_CPU * cpu_count()
         assert check_workers(cap) == cap
@@ -766,9 +771,9 @@ class TestCaps:
         assert time.perf_counter() - t0 < 10.0
 
     def test_pool_is_no_larger_than_the_runs(self, monkeypatch: pytest.MonkeyPatch) -> None:
-        import lyapforce.campaign as campaign
-        from lyapforce.campaign import run_campaign
-        from lyapforce.limits import WORKERS_PER_CPU, cpu_count
+        import lyapforce.simulation.campaign as campaign
+        from lyapforce.runtime.limits import WORKERS_PER_CPU, cpu_count
+        from lyapforce.simulation.campaign import run_campaign
 
         started: list[int] = []
 
@@ -804,7 +809,7 @@ class TestCaps:
         assert time.perf_counter() - t0 < 10.0
 
     def test_campaign_refuses_runaway_runs(self) -> None:
-        from lyapforce.campaign import run_campaign
+        from lyapforce.simulation.campaign import run_campaign
 
         with pytest.raises(WorkLimitError, match="runs"):
             run_campaign(default_problem(), Gains(2000.0, 200.0, 1.0, 5.0), runs=10**23, workers=0)
@@ -830,7 +835,7 @@ class TestAtomicOutput:
 
     def test_a_failed_rename_puts_back_the_targets_already_replaced(self, tmp_path: Path,
                                                                       monkeypatch: pytest.MonkeyPatch) -> None:
-        import lyapforce._io as io
+        import lyapforce.runtime.io as io
 
         old = {"report.html": b"old html", "report.pdf": b"old pdf", "report.json": b"old json"}
         for name, data in old.items():
@@ -867,6 +872,7 @@ class TestAtomicOutput:
         return {"report.html": b"<p>old</p>", "report.pdf": b"%PDF old"}
 
     def test_report_json_is_part_of_the_unit(self, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        import lyapforce.export.report_json
         import lyapforce.job
         import lyapforce.report
         from lyapforce.cli.tune import write_job_folder
@@ -875,7 +881,7 @@ class TestAtomicOutput:
         monkeypatch.setattr(lyapforce.report, "report_figures", lambda job: [])
         monkeypatch.setattr(lyapforce.report, "render_html", lambda job, figures: "<p>new</p>")
         monkeypatch.setattr(lyapforce.report, "render_pdf", lambda job, figures: b"%PDF new")
-        monkeypatch.setattr(lyapforce.job, "job_document", lambda job: {"new": True})
+        monkeypatch.setattr(lyapforce.export.report_json, "job_document", lambda job: {"new": True})
         folder = tmp_path / "out"
         old = self._old_folder(folder)
         (folder / "report.json").mkdir()  # the third file cannot be written
@@ -929,7 +935,7 @@ class TestAtomicOutput:
         target.write_text("old and good")
         code = (
             "import resource, sys\n"
-            "from lyapforce._io import atomic_write, OutputError\n"
+            "from lyapforce.runtime.io import atomic_write, OutputError\n"
             "resource.setrlimit(resource.RLIMIT_FSIZE, (1000, 1000))\n"
             "try:\n"
             f"    atomic_write({str(target)!r}, 'x' * 100000)\n"
@@ -1080,8 +1086,8 @@ def test_a_ctrl_c_swallowed_by_a_library_still_ends_the_command():
     import typer
     from typer.testing import CliRunner
 
-    from lyapforce import _interrupt
     from lyapforce.cli._common import guarded
+    from lyapforce.runtime import interrupt as _interrupt
 
     steps: list[int] = []
 

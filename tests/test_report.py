@@ -3,7 +3,7 @@ numbers, user strings are escaped in both, and nothing is fetched from the netwo
 
 The renderers are tested on a hand-built :class:`~lyapforce.job.JobResult` (fast: the library's
 result objects built by hand with distinctive digits, the check of the made-up gains by
-:func:`lyapforce.conditions.check`) and on a real quick job of the point-mass example.
+:func:`lyapforce.analysis.conditions.check`) and on a real quick job of the point-mass example.
 """
 
 from __future__ import annotations
@@ -19,38 +19,31 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lyapforce.attraction import RegionOfAttraction
-from lyapforce.bounds import BoundsResult
-from lyapforce.bounds import Extremum as BoundsExtremum
-from lyapforce.campaign import (
+from lyapforce.analysis.attraction import RegionOfAttraction
+from lyapforce.analysis.conditions import check
+from lyapforce.analysis.linear import LinearizedVerdict, RegionComparison
+from lyapforce.analysis.polytopic import PolytopicCertificate
+from lyapforce.analysis.sampled import SamplePeriodLimit
+from lyapforce.derivation.symbolic import EquationCheck
+from lyapforce.export.report_json import job_document
+from lyapforce.gains.workflow import Design, ProblemBounds
+from lyapforce.job import Beyond, DerivationSummary, JobResult, RegionGrid, Run, collect_versions
+from lyapforce.plant.bounds import BoundsResult
+from lyapforce.plant.bounds import Extremum as BoundsExtremum
+from lyapforce.report import SECTIONS, render_html, render_pdf, write_report_files, write_reports
+from lyapforce.report._format import MINUS, fmt, fmt_interval
+from lyapforce.report.pdf import typst_inputs
+from lyapforce.simulation.campaign import (
     CampaignResult,
     CampaignRun,
     CampaignSample,
     CampaignSummary,
     Uncertainty,
 )
-from lyapforce.conditions import check
-from lyapforce.job import (
-    Beyond,
-    DerivationSummary,
-    JobResult,
-    RegionGrid,
-    Run,
-    collect_versions,
-    job_document,
-)
-from lyapforce.linear import LinearizedVerdict, RegionComparison
-from lyapforce.plots import Trace
-from lyapforce.polytopic import PolytopicCertificate
-from lyapforce.report import SECTIONS, render_html, render_pdf, write_report_files, write_reports
-from lyapforce.report._format import MINUS, fmt, fmt_interval
-from lyapforce.report.pdf import typst_inputs
-from lyapforce.sampled import SamplePeriodLimit
-from lyapforce.simulate import SimulationMetrics, SimulationSummary
+from lyapforce.simulation.simulate import SimulationMetrics, SimulationSummary
+from lyapforce.simulation.traces import Trace
 from lyapforce.spec import Gains, load_problem
 from lyapforce.status import BoundsKind, GainSource, SamplePeriodStatus
-from lyapforce.symbolic import EquationCheck
-from lyapforce.workflow import Design, ProblemBounds
 
 ROOT = Path(__file__).resolve().parents[1]
 POINT_MASS = ROOT / "examples" / "point_mass.toml"
@@ -124,7 +117,7 @@ def synthetic_job(name: str = "point-mass", description: str = "a test problem")
     """A JobResult with made-up numbers where they are not the check's, every section filled.
 
     The library's own result objects are built by hand (bounds, simulations, campaign, the
-    beyond-the-paper results); the check is :func:`lyapforce.conditions.check` of the made-up
+    beyond-the-paper results); the check is :func:`lyapforce.analysis.conditions.check` of the made-up
     gains (numpy only, milliseconds), so the report prints what the check says.
     """
     problem = dataclasses.replace(load_problem(POINT_MASS), name=name, description=description)
@@ -582,7 +575,7 @@ def test_summary_shows_peak_force_and_says_converged_only_when_it_did(tmp_path: 
     """A run that lost contact and did not converge says so, with its peak force; the campaign's
     worst peak is shown next to the verdict."""
     from lyapforce.report.wording import run_outcome
-    from lyapforce.simulate import SimulationMetrics
+    from lyapforce.simulation.simulate import SimulationMetrics
 
     base = synthetic_job()
     bounced = SimulationMetrics(
@@ -755,10 +748,10 @@ def test_html_vdot_has_a_real_accent(html: str):
 def envelope_job() -> tuple[JobResult, list[dict[str, str]]]:
     """The synthetic job holding a real envelope: the point-mass example's tuned gains, a 100 Hz
     force filter, each approach followed 0.5 s after its impact, confirmed either side."""
-    from lyapforce.envelope import envelope
+    from lyapforce.gains.envelope import envelope
+    from lyapforce.gains.workflow import design
     from lyapforce.report.figures import report_figures
     from lyapforce.spec import SensorSpec
-    from lyapforce.workflow import design
 
     base = load_problem(POINT_MASS)
     problem = dataclasses.replace(

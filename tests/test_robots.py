@@ -1,4 +1,4 @@
-"""Tests of lyapforce.robots: the operational-space model (3a)-(3d), ∂B/∂x, skew-symmetry (5)."""
+"""Tests of lyapforce.plant.robots: the operational-space model (3a)-(3d), ∂B/∂x, skew-symmetry (5)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from branch_check import geometric_branch
 
 from lyapforce import tolerances as tol
 from lyapforce.errors import RobotModelError, SpecError
-from lyapforce.robots import (
+from lyapforce.plant.robots import (
     ARM_BRANCHES,
     BRANCHES,
     UR5_LOCK,
@@ -111,7 +111,7 @@ def test_urdf_matches_builtin_ur5() -> None:
 
 def test_urdf_without_seeds_finds_the_branch() -> None:
     """A URDF model has no hand-set IK seeds: the generic seed grid still finds the branch."""
-    from lyapforce.robots import PANDA_LOCK
+    from lyapforce.plant.robots import PANDA_LOCK
 
     path = example_robot_data_dir() / "panda_description" / "urdf" / "panda.urdf"
     r = load_urdf(path, "panda_hand_tcp", list(PANDA_LOCK), list(PANDA_LOCK.values()))
@@ -132,7 +132,7 @@ def test_puma560_matches_published_inertia_and_gravity() -> None:
     """
     import pinocchio as pin
 
-    from lyapforce.robots import _puma560_full_model
+    from lyapforce.plant.robots import _puma560_full_model
 
     m = _puma560_full_model()
     d = m.createData()

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from lyapforce import linear as L
-from lyapforce import sampled as S
+from lyapforce.analysis import linear as L
+from lyapforce.analysis import sampled as S
 from lyapforce.errors import SpecError
 from lyapforce.spec import Gains, PlantBounds, SensorSpec, default_problem, to_dict
 
@@ -214,8 +214,8 @@ def test_bad_input_raises_spec_error(call, match):
 
 def test_results_are_json_values():
     """Every result of the issue-7 modules serialises through spec.to_dict."""
-    from lyapforce import attraction as A
-    from lyapforce import polytopic as P
+    from lyapforce.analysis import attraction as A
+    from lyapforce.analysis import polytopic as P
 
     results = [
         L.linearized_verdict(GAINS, BOUNDS, K, n_random=4, refine=False),
@@ -236,7 +236,7 @@ def _hand_sensor_loop_run(g, B, k, T, sensor, delay, x0, steps):
 
     ``r = k nᵀe``, ``m = C s + D r`` (sensor chain), ``w = −k_D ẋ + k_P e + k_F n m + k_I n I``,
     ``I⁺ = I + T m``, ``s⁺ = A s + B r``, ``p⁺ = Φ p + Γ w`` (``Γ w_{j−1}`` with a command delay).
-    Returned in the states of :func:`lyapforce.sampled.discrete_closed_loop`: ``σ = I/k`` and the
+    Returned in the states of :func:`lyapforce.analysis.sampled.discrete_closed_loop`: ``σ = I/k`` and the
     sensor state over k.
     """
     A, Bp = S.plant_matrices(B, k, N)
@@ -309,7 +309,7 @@ def test_max_sample_period_is_the_first_loss_in_a_band_narrower_than_the_scan_ra
     # the band of instability below it (Jury: k_D tan(ωT/2) > βω) is 0.7 % wide, under the
     # scan's 4.4 % step; above it the loop is stable again up to 1.6 ms. The limit is the
     # band's lower edge, T₁ = 2 arctan(βω/k_D)/ω (k_I → 0; k_I = 4.83 moves it by < 1e-4).
-    from lyapforce._scan import SCAN_RATIO
+    from lyapforce.analysis.scan import SCAN_RATIO
 
     g, beta, k = Gains(5000.0, 500.0, 0.0, 4.83), 20.0, 1e8
     w = np.sqrt(k / beta)

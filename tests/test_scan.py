@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from lyapforce._scan import SCAN_RATIO, first_loss, scan_method, scan_points
+from lyapforce.analysis.scan import SCAN_RATIO, first_loss, scan_method, scan_points
 
 
 @pytest.mark.parametrize(

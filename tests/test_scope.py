@@ -1,6 +1,6 @@
 """Every verdict carries its scope: counterexamples to what the polytopic certificate does not cover.
 
-The polytopic SDP (:mod:`lyapforce.polytopic`) certifies the linearised loop for frozen isotropic
+The polytopic SDP (:mod:`lyapforce.analysis.polytopic`) certifies the linearised loop for frozen isotropic
 B = βI and frozen k. Two constructions refute any wider reading, and the tool's scope labels
 must not claim what they refute:
 
@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from lyapforce.linear import closed_loop_matrix
-from lyapforce.polytopic import max_decay_rate
+from lyapforce.analysis.linear import closed_loop_matrix
+from lyapforce.analysis.polytopic import max_decay_rate
 from lyapforce.spec import Gains, PlantBounds, to_dict
 from lyapforce.status import (
     LINEAR_EXACT_ISOTROPIC,

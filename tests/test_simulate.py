@@ -15,8 +15,8 @@ import pytest
 
 from lyapforce import tolerances as tol
 from lyapforce.errors import SimulationError, SpecError
-from lyapforce.robots import PointRobot, load_robot
-from lyapforce.simulate import (
+from lyapforce.plant.robots import PointRobot, load_robot
+from lyapforce.simulation.simulate import (
     _make_law,
     equilibrium,
     lyapunov_values,
@@ -51,7 +51,7 @@ def ur5():
 
 @pytest.fixture(scope="module")
 def ur5_rho():
-    from lyapforce.bounds import plant_bounds_for
+    from lyapforce.plant.bounds import plant_bounds_for
 
     b = plant_bounds_for(default_problem(), show_progress=False)
     # The certificate must hold with the design's robustness factor too.
@@ -270,7 +270,7 @@ def test_divergence_is_detected_and_stops_the_run(ur5):
 
 
 def test_sensor_noise_is_seeded_and_filtered(ur5):
-    from lyapforce.simulate import SensorModel
+    from lyapforce.simulation.simulate import SensorModel
 
     p = default_problem()
     s = SensorModel(noise_std=0.5, filter_time_constant=0.005, seed=3)
@@ -315,7 +315,7 @@ def test_bad_settings_name_the_field(kwargs, field):
 
 
 def test_sensor_needs_a_sample_period():
-    from lyapforce.simulate import SensorModel
+    from lyapforce.simulation.simulate import SensorModel
 
     with pytest.raises(SpecError, match="sensor"):
         simulate(point_problem(), POINT_GAINS, sample_period=0.0, sensor=SensorModel(noise_std=1.0))
@@ -352,7 +352,7 @@ def test_recorded_arrays_are_consistent_with_the_arm(ur5, ur5_rho):
 def test_plot_simulation_returns_a_figure_and_saves_by_suffix(point_rho, tmp_path):
     from matplotlib.figure import Figure
 
-    from lyapforce.plots import plot_simulation
+    from lyapforce.presentation.plots import plot_simulation
 
     res = simulate(point_problem(), POINT_GAINS, scenario="unplanned", rho=point_rho, duration=0.3)
     fig = plot_simulation(res, tmp_path / "run.svg")
@@ -383,7 +383,7 @@ def test_integrator_convergence_order(ur5, integrator, order):
 
 def test_tuned_gains_on_the_ur5_default_converge(ur5):
     """The issue's acceptance run with the designed gains: choose_gains -> workflow.design."""
-    from lyapforce.simulate import choose_gains
+    from lyapforce.gains.workflow import choose_gains
 
     choice = choose_gains(default_problem(), show_progress=False)
     assert choice.source == "tuned" and choice.certified and choice.rho > 0

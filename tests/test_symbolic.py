@@ -1,4 +1,4 @@
-"""lyapforce.symbolic: proofs by residual, numeric cross-checks at random points, errata verdicts.
+"""lyapforce.derivation.symbolic: proofs by residual, numeric cross-checks at random points, errata verdicts.
 
 Every sympy result is evaluated at random points (random SPD B, random symmetric dB/dx_k,
 random unit n, random gains) and compared with an independent numpy computation: the
@@ -15,9 +15,10 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from lyapforce import paper
+from lyapforce.derivation import paper
+from lyapforce.derivation.results import numeric_forms
+from lyapforce.derivation.symbolic import SYMBOLS, derive, reduce_unit_normal
 from lyapforce.errors import SpecError
-from lyapforce.symbolic import SYMBOLS, derive, numeric_forms, reduce_unit_normal
 from lyapforce.tolerances import FINITE_DIFFERENCE_RTOL, SYMBOLIC_NUMERIC_RTOL
 
 D = derive()

@@ -1,4 +1,4 @@
-"""Tests of lyapforce.synthesis: the SDP building blocks, tune, repair, errors and warnings."""
+"""Tests of lyapforce.gains.synthesis: the SDP building blocks, tune, repair, errors and warnings."""
 
 from __future__ import annotations
 
@@ -23,9 +23,10 @@ from lyapforce import (
     SpecError,
     load_problem,
 )
-from lyapforce import synthesis as syn
-from lyapforce.conditions import check
-from lyapforce.symbolic import derive, numeric_forms
+from lyapforce.analysis.conditions import check
+from lyapforce.derivation.results import numeric_forms
+from lyapforce.derivation.symbolic import derive
+from lyapforce.gains import synthesis as syn
 from lyapforce.tolerances import SYNTHESIS_BISECTION_RTOL, SYNTHESIS_LMI_MARGIN
 
 EXAMPLES = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples"
@@ -139,7 +140,7 @@ def test_tune_rate_is_the_optimum(tuned, point_mass):
 
 
 def test_tune_default_problem_is_certified_within_limits():
-    from lyapforce.bounds import plant_bounds_for
+    from lyapforce.plant.bounds import plant_bounds_for
     from lyapforce.spec import default_problem
 
     p = default_problem()
@@ -486,7 +487,7 @@ SAME_GAINS_RTOL = 1e-3
 
 @pytest.fixture(scope="module")
 def default_design():
-    from lyapforce.bounds import plant_bounds_for
+    from lyapforce.plant.bounds import plant_bounds_for
     from lyapforce.spec import default_problem
 
     p = default_problem()

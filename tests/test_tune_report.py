@@ -10,8 +10,8 @@ from typer.testing import CliRunner
 
 from lyapforce.cli import app
 from lyapforce.cli.tune import write_tune_report
+from lyapforce.gains.workflow import design
 from lyapforce.spec import load_problem
-from lyapforce.workflow import design
 
 POINT = Path(__file__).resolve().parents[1] / "examples" / "point_mass.toml"
 runner = CliRunner()
@@ -20,14 +20,14 @@ runner = CliRunner()
 def test_report_uses_the_design_tune_printed(tmp_path, monkeypatch):
     run = design(load_problem(POINT), show_progress=False)
     calls = []
-    import lyapforce.bounds as bounds
-    import lyapforce.sampled as sampled
-    import lyapforce.synthesis as synthesis
+    import lyapforce.gains.sampled_design as sampled_design
+    import lyapforce.gains.synthesis as synthesis
+    import lyapforce.plant.bounds as bounds
 
     # The job must not bound or design again: fail loudly if the workflow's steps run (the
     # workflow imports them from their modules when it calls them).
     monkeypatch.setattr(synthesis, "tune", lambda *a, **k: calls.append("tune"))
-    monkeypatch.setattr(sampled, "tune_sampled", lambda *a, **k: calls.append("tune_sampled"))
+    monkeypatch.setattr(sampled_design, "tune_sampled", lambda *a, **k: calls.append("tune_sampled"))
     monkeypatch.setattr(bounds, "plant_bounds_for", lambda *a, **k: calls.append("bounds"))
     files, job = write_tune_report(run, tmp_path / "rep", problem_file=POINT, quiet=True, quick=True)
     assert calls == [] and job.design.gains == run.gains
@@ -59,7 +59,7 @@ def test_report_json_is_the_job_result_and_matches_the_shipped_schema(tmp_path):
 
     import jsonschema
 
-    from lyapforce.job import SCHEMA_PATH, job_document_schema
+    from lyapforce.export.report_json import SCHEMA_PATH, job_document_schema
 
     shipped = json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))
     assert shipped == json.loads(json.dumps(job_document_schema(), ensure_ascii=False)), (
@@ -92,8 +92,8 @@ def test_report_json_is_the_job_result_and_matches_the_shipped_schema(tmp_path):
 
 def test_tune_headline_states_scope_assumptions_and_the_guaranteed_region():
     """tune's text output opens with the verdict, what it covers, the assumptions and the
-    region of initial conditions lyapforce.attraction guarantees for the design."""
-    from lyapforce.attraction import region_of_attraction
+    region of initial conditions lyapforce.analysis.attraction guarantees for the design."""
+    from lyapforce.analysis.attraction import region_of_attraction
 
     result = runner.invoke(app, ["tune", str(POINT), "-q"])
     assert result.exit_code == 0, result.output
@@ -177,7 +177,8 @@ def test_ur5_report_json_matches_the_schema_with_its_branches():
 
     import jsonschema
 
-    from lyapforce.job import SCHEMA_PATH, job_document, run_job
+    from lyapforce.export.report_json import SCHEMA_PATH, job_document
+    from lyapforce.job import run_job
     from lyapforce.spec import default_problem
 
     shipped = json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))

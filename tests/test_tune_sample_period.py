@@ -7,11 +7,11 @@ from pathlib import Path
 
 import pytest
 
+from lyapforce.analysis.sampled import max_sample_period
 from lyapforce.errors import InfeasibleError
-from lyapforce.sampled import max_sample_period
+from lyapforce.gains.workflow import design
 from lyapforce.spec import SimulationSpec, load_problem
 from lyapforce.status import SamplePeriodStatus
-from lyapforce.workflow import design
 
 POINT = Path(__file__).resolve().parents[1] / "examples" / "point_mass.toml"
 

@@ -2,7 +2,7 @@
 
 For the built-in default problem and every file in ``examples/``, ``tune --json``,
 ``simulate --json``, ``campaign --json`` and the main job behind ``report`` must agree on the
-gains and on ρ exactly (they all come from :func:`lyapforce.workflow.design`, so any
+gains and on ρ exactly (they all come from :func:`lyapforce.gains.workflow.design`, so any
 difference is a second copy of the design steps). Runs are kept short: the simulations are
 not what is tested here.
 """
@@ -19,9 +19,9 @@ from typer.testing import CliRunner
 import lyapforce.job as job_module
 from lyapforce.cli import app
 from lyapforce.errors import InfeasibleError
+from lyapforce.gains.workflow import design, problem_bounds
 from lyapforce.spec import Gains, Range, SimulationSpec, default_problem, load_problem
 from lyapforce.status import BoundsKind, GainSource, SamplePeriodStatus, Verdict
-from lyapforce.workflow import design, problem_bounds
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = sorted((ROOT / "examples").glob("*.toml"))
@@ -107,15 +107,15 @@ def test_a_binding_sample_period_rule_reaches_every_command(monkeypatch, tmp_pat
     (a genuinely different certified design). Before the workflow, ``simulate`` and
     ``campaign`` called plain ``tune`` and would have run the unconstrained gains.
     """
-    import lyapforce.sampled as sampled
+    import lyapforce.gains.sampled_design as sampled_design
 
-    real = sampled.tune_sampled
+    real = sampled_design.tune_sampled
 
     def tighter(bounds, limits, **kw):
         return real(bounds, dataclasses.replace(limits, kp=Range(limits.kp.lo, 0.5 * limits.kp.hi, "limits.kp")), **kw)
 
     plain = design(load_problem(POINT), sample_period=False)
-    monkeypatch.setattr(sampled, "tune_sampled", tighter)
+    monkeypatch.setattr(sampled_design, "tune_sampled", tighter)
     out = _outputs(POINT, monkeypatch, tmp_path)
     _assert_same(out)
     assert out["tune"][0]["kp"] <= 0.5 * load_problem(POINT).limits.kp.hi
@@ -189,7 +189,7 @@ def test_every_kind_and_status_is_json_text_and_says_what_it_means(enum):
 
 
 def test_raw_bounds_have_one_name():
-    from lyapforce.bounds import USER, plant_bounds_for
+    from lyapforce.plant.bounds import USER, plant_bounds_for
 
     prob = load_problem(POINT)
     assert USER is BoundsKind.GIVEN
@@ -199,30 +199,27 @@ def test_raw_bounds_have_one_name():
 
 
 def _package_imports(module: str) -> set[str]:
-    """Modules of the package that ``lyapforce/<module>.py`` imports, at top level or lazily."""
-    import ast
+    """Modules of lyapforce that ``lyapforce.<module>`` imports, at top level or lazily (grimp)."""
+    import grimp
 
-    tree = ast.parse((ROOT / "lyapforce" / f"{module}.py").read_text(encoding="utf-8"))
-    level = 1 + module.count("/")  # `from ..x` in lyapforce/cli/ names lyapforce.x
-    found = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.ImportFrom) and node.level == level:
-            found |= {node.module.split(".")[0]} if node.module else {a.name for a in node.names}
-    return found
+    graph = grimp.build_graph("lyapforce", cache_dir=None)
+    return {m.removeprefix("lyapforce.") for m in graph.find_modules_directly_imported_by(f"lyapforce.{module}")}
 
 
 def test_imports_flow_one_way_through_the_workflow():
-    above = {"simulate", "campaign", "job", "report", "cli", "plots"}
-    assert not _package_imports("workflow") & above
-    assert "workflow" in _package_imports("simulate") and "job" not in _package_imports("simulate")
-    assert {"workflow", "simulate"} <= _package_imports("job")
+    above = {"simulation.simulate", "simulation.campaign", "job", "cli", "presentation.plots"}
+    used = _package_imports("gains.workflow")
+    assert not {m for m in used if m in above or m.startswith(("report", "cli", "simulation"))}
+    assert "gains.workflow" not in _package_imports("simulation.simulate")
+    assert "job" not in _package_imports("simulation.simulate")
+    assert {"gains.workflow", "simulation.simulate"} <= _package_imports("job")
     for command in ("tune", "simulate", "campaign", "repair"):
-        used = _package_imports(f"cli/{command}")
-        assert "bounds" not in used and "sampled" not in used, f"cli/{command} bypasses the workflow"
+        used = _package_imports(f"cli.{command}")
+        assert "plant.bounds" not in used and "analysis.sampled" not in used, f"cli/{command} bypasses the workflow"
         # repair calls synthesis.repair (the nearest certified gains), not the design steps.
-        assert "synthesis" not in used or command == "repair", f"cli/{command} bypasses the workflow"
-    assert "workflow" in _package_imports("cli/tune") and "workflow" in _package_imports("cli/repair")
-    assert "workflow" in _package_imports("cli/simulate")
+        assert "gains.synthesis" not in used or command == "repair", f"cli/{command} bypasses the workflow"
+    assert "gains.workflow" in _package_imports("cli.tune") and "gains.workflow" in _package_imports("cli.repair")
+    assert "gains.workflow" in _package_imports("cli.simulate")
 
 
 def test_the_job_refuses_a_design_made_for_another_problem():
@@ -267,8 +264,8 @@ def test_partial_gains_say_which_gains_were_completed_and_from_where():
     """A partial mapping of gains is completed from the base design; the design records which
     gains were not given and where they came from, and the command line's gains text says so."""
     from lyapforce.cli._common import design_gains_text
+    from lyapforce.gains.workflow import design
     from lyapforce.spec import load_problem
-    from lyapforce.workflow import design
 
     problem = load_problem(Path(__file__).resolve().parents[1] / "examples" / "point_mass.toml")
     base = design(problem, show_progress=False)

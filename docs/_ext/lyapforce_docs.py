@@ -6,10 +6,10 @@ Nothing here is retyped from the library; every table is computed at build time:
 * ``.. lyapforce-output:: ARGS`` — runs ``python -m lyapforce ARGS`` and shows what it prints
   (``{tmp}`` in ARGS is replaced by a fresh temporary directory);
 * ``.. lyapforce-printed::`` — the paper's inputs, definitions and assumptions as printed
-  (:data:`lyapforce.paper.PRINTED`);
+  (:data:`lyapforce.derivation.paper.PRINTED`);
 * ``.. lyapforce-conditions::`` and ``.. lyapforce-errata::`` — the derived conditions, the ρ
   window, the proven identities and the printed-vs-derived table of
-  :func:`lyapforce.symbolic.derive`;
+  :func:`lyapforce.derivation.symbolic.derive`;
 * ``.. lyapforce-cli::`` — every command of the typer app, walked as a click command tree
   (``typer.main.get_command``): usage, help and each parameter's help line as ``--help``
   prints it;
@@ -171,7 +171,7 @@ class CommandOutput(Directive):
 @functools.lru_cache(maxsize=1)
 def _derivation_report() -> dict[str, Any]:
     """The derivation's report, derived in this process (``derive --rebuild``), once per build."""
-    from lyapforce._forms import derivation_report
+    from lyapforce.derivation.results import derivation_report
 
     return derivation_report(rebuild=True)
 
@@ -180,13 +180,13 @@ def errata_rows(report: Mapping[str, Any]) -> list[dict[str, str]]:
     """The errata table's rows: printed against derived for every equation the derivation touches.
 
     Text (``printed``, ``derived`` when a form has no LaTeX, ``note``, ``assumption``) is in the
-    reports' notation (:func:`lyapforce.format.prose`: ``dV/dt``, ``ṡₙ²``, ``nᵀ``), never the
+    reports' notation (:func:`lyapforce.presentation.format.prose`: ``dV/dt``, ``ṡₙ²``, ``nᵀ``), never the
     derivation's plain-text code; ``printed_latex``/``derived_latex`` are typeset as math.
 
     Parameters
     ----------
     report : mapping
-        :func:`lyapforce._forms.derivation_report` (``document`` and ``latex``).
+        :func:`lyapforce.derivation.results.derivation_report` (``document`` and ``latex``).
 
     Returns
     -------
@@ -194,7 +194,7 @@ def errata_rows(report: Mapping[str, Any]) -> list[dict[str, str]]:
         Keys ``eq``, ``verdict``, ``printed``, ``derived``, ``printed_latex``,
         ``derived_latex`` (``""`` when none), ``note``, ``assumption``.
     """
-    from lyapforce.format import prose
+    from lyapforce.presentation.format import prose
 
     latex = report["latex"]["equations"]
     rows = []
@@ -215,14 +215,14 @@ def condition_rows(report: Mapping[str, Any]) -> list[dict[str, str]]:
     Parameters
     ----------
     report : mapping
-        :func:`lyapforce._forms.derivation_report`.
+        :func:`lyapforce.derivation.results.derivation_report`.
 
     Returns
     -------
     list of dict
         Keys ``eq``, ``derived_latex``, ``printed_latex``, ``verdict``, ``origin``.
     """
-    from lyapforce.format import prose
+    from lyapforce.presentation.format import prose
 
     conds = report["document"]["conditions"]
     return [
@@ -238,14 +238,14 @@ def identity_rows(report: Mapping[str, Any]) -> list[dict[str, str]]:
     Parameters
     ----------
     report : mapping
-        :func:`lyapforce._forms.derivation_report`.
+        :func:`lyapforce.derivation.results.derivation_report`.
 
     Returns
     -------
     list of dict
         Keys ``name``, ``eqs``, ``statement``, ``holds``.
     """
-    from lyapforce.format import prose
+    from lyapforce.presentation.format import prose
 
     return [
         {"name": p["name"], "eqs": ", ".join(f"({e})" for e in p["eqs"]), "statement": prose(p["statement"]),
@@ -260,7 +260,7 @@ def derivation_text(report: Mapping[str, Any]) -> str:
     Parameters
     ----------
     report : mapping
-        :func:`lyapforce._forms.derivation_report`.
+        :func:`lyapforce.derivation.results.derivation_report`.
 
     Returns
     -------
@@ -272,11 +272,11 @@ def derivation_text(report: Mapping[str, Any]) -> str:
 
 
 class Printed(Directive):
-    """The paper's inputs, definitions and assumptions as printed (:data:`lyapforce.paper.PRINTED`)."""
+    """The paper's inputs, definitions and assumptions as printed (:data:`lyapforce.derivation.paper.PRINTED`)."""
 
     def run(self) -> list[nodes.Node]:
-        from lyapforce import paper
-        from lyapforce.format import prose
+        from lyapforce.derivation import paper
+        from lyapforce.presentation.format import prose
 
         rows = []
         for eq, pe in paper.PRINTED.items():
@@ -591,7 +591,7 @@ def _strip_optional(tp: Any) -> Any:
 # --------------------------------------------------------------------------- robots
 def _robot_box(name: str) -> tuple[Any, str]:
     """The box the ``bounds`` command uses for a built-in when no ``--workspace`` is given."""
-    from lyapforce.robots import SUGGESTED_WORKSPACES
+    from lyapforce.plant.robots import SUGGESTED_WORKSPACES
     from lyapforce.spec import Workspace, default_problem
 
     ws = default_problem().workspace or Workspace()
@@ -611,7 +611,7 @@ class RobotPage(Directive):
     def run(self) -> list[nodes.Node]:
         import numpy as np
 
-        from lyapforce import robots
+        from lyapforce.plant import robots
         from lyapforce.spec import RobotSpec
 
         name = self.arguments[0]
@@ -652,6 +652,42 @@ class RobotPage(Directive):
             out.append(_para("Locked joints and their values (rad, or m for the fingers):"))
             out.append(_table(["joint", "value"], lrows, [60, 40]))
         return out
+
+
+# --------------------------------------------------------------------------- architecture
+def layer_rows() -> list[tuple[str, list[str], str]]:
+    """The layers of the import contract (``pyproject.toml``), top first: name, modules, summary.
+
+    Read from ``[tool.importlinter]`` (the contract ``lint-imports`` holds in the tests) and
+    from each module's docstring, so that the page cannot drift from the code.
+    """
+    import importlib
+    import pkgutil
+    import tomllib
+
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+    contract = next(c for c in config["tool"]["importlinter"]["contracts"] if c.get("id") == "layers")
+    rows = []
+    for layer in contract["layers"]:
+        for name in [s.strip() for s in layer.split("|")]:
+            mod = importlib.import_module(name)
+            modules = []
+            if hasattr(mod, "__path__"):
+                modules = sorted(m.name.rsplit(".", 1)[1] for m in pkgutil.iter_modules(mod.__path__))
+            summary = (inspect.getdoc(mod) or "").split("\n\n")[0].replace("\n", " ")
+            rows.append((name, modules, summary))
+    return rows
+
+
+class Layers(Directive):
+    """The table of layers, top to bottom, with the modules each holds and what it owns."""
+
+    def run(self) -> list[nodes.Node]:
+        rows = []
+        for name, modules, summary in layer_rows():
+            mods = ", ".join(modules) if modules else "(one module)"
+            rows.append([_para(_lit(name)), _para(mods), _para(summary)])
+        return [_table(["layer (top first)", "modules", "what it owns"], rows, [22, 30, 48])]
 
 
 # --------------------------------------------------------------------------- generated files
@@ -735,6 +771,7 @@ def setup(app: Any) -> dict[str, Any]:
     app.add_directive("lyapforce-cli", CliReference)
     app.add_directive("lyapforce-problem-file", ProblemFile)
     app.add_directive("lyapforce-robot", RobotPage)
+    app.add_directive("lyapforce-layers", Layers)
     # config-inited: before the environment lists the source files, which autosummary's
     # stub generation (at builder-inited) reads
     app.connect("config-inited", generate)

@@ -3,7 +3,7 @@
 Each command lives in its own module of this package and registers itself through a
 ``register(app)`` function; this module only assembles them and maps errors to exit
 codes (0 success, 2 usage or input error, 1 for an unexpected failure, 130 interrupted).
-``lyapforce --force COMMAND`` lifts the work caps of :mod:`lyapforce.limits`. A usage error
+``lyapforce --force COMMAND`` lifts the work caps of :mod:`lyapforce.runtime.limits`. A usage error
 found by the parser (an unknown option, a value that is not a number) is one line
 ``error: ...`` on stderr with exit code 2, as every other input error is.
 """
@@ -94,11 +94,11 @@ def _root(
     ),
 ) -> None:
     """Certified gains for the Chiaverini-Siciliano force/position controller."""
-    from ..limits import allow_large_work
+    from lyapforce.runtime.limits import allow_large_work
 
     ctx.with_resource(allow_large_work(force))
     if version:
-        from .. import __version__
+        from lyapforce import __version__
 
         typer.echo(__version__)
         raise typer.Exit(0)
@@ -119,7 +119,7 @@ def main() -> None:
     import signal
     import sys
 
-    from . import _common
+    from lyapforce.cli import _common
 
     _common.IGNORE_SIGINT_WHEN_ENDING = True
     try:

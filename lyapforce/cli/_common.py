@@ -19,18 +19,18 @@ from typing import Annotated, Any, TypeVar
 import numpy as np
 import typer
 
-from .. import _interrupt
-from .._io import OutputError, missing_folder
-from ..errors import (
+from lyapforce.errors import (
     BoundsCoverageWarning,
     LyapforceError,
     SolverInaccurateWarning,
     SpecError,
     interrupted,
 )
-from ..format import fmt, fmt_interval
-from ..spec import Gains, PlantBounds, Problem, default_problem, load_problem, to_dict
-from ..status import BoundsKind
+from lyapforce.runtime import interrupt as _interrupt
+from lyapforce.runtime.io import OutputError, missing_folder
+from lyapforce.runtime.numfmt import fmt, fmt_interval
+from lyapforce.spec import Gains, PlantBounds, Problem, default_problem, load_problem, to_dict
+from lyapforce.status import BoundsKind
 
 __all__ = [
     "guarded", "emit_json", "fail", "load_problem_arg", "output_path", "USAGE_ERROR", "INTERRUPTED",
@@ -48,7 +48,7 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 
 def num(value: float | int | bool | None, unit: str = "", sig: int = 6) -> str:
-    """A number as the command line prints it: :func:`lyapforce.format.fmt`, plain style.
+    """A number as the command line prints it: :func:`lyapforce.runtime.numfmt.fmt`, plain style.
 
     Parameters
     ----------
@@ -269,7 +269,7 @@ def stage(text: str, quiet: bool = False) -> Iterator[None]:
     quiet : bool
         No bar (``--quiet``); it is also off when stderr is not a terminal.
     """
-    from .._progress import progress_bar
+    from lyapforce.runtime.progress import progress_bar
 
     with progress_bar(1, text, show=False if quiet else None) as bar:
         yield
@@ -325,7 +325,7 @@ def output_path(path: Path | None, field: str, suffixes: tuple[str, ...]) -> Pat
         raise SpecError(field, f"folder {str(parent)!r} is not writable; choose another path.")
     if path.is_dir():
         raise SpecError(field, f"{str(path)!r} is a folder; give a file name.")
-    from .._io import check_writable
+    from lyapforce.runtime.io import check_writable
 
     try:
         check_writable(path)
@@ -642,7 +642,7 @@ def override_flags(*, gains: bool = True, bounds: bool = True) -> Callable[[F], 
 
 
 def design_json(run: Any) -> dict[str, Any]:
-    """The provenance keys every command's JSON shares, built from a :class:`~lyapforce.workflow.Design`.
+    """The provenance keys every command's JSON shares, built from a :class:`~lyapforce.gains.workflow.Design`.
 
     Keys: ``problem`` (its name), ``bounds`` (:func:`bounds_json`), ``gains``, ``gain_source``,
     ``rho``, ``certified``, ``scope`` (what the verdict covers, as in ``report.json``:
@@ -657,7 +657,7 @@ def design_json(run: Any) -> dict[str, Any]:
     -------
     dict
     """
-    from ..status import theorem_scope
+    from lyapforce.status import theorem_scope
 
     return {
         "problem": run.problem.name,
@@ -684,7 +684,7 @@ def bounds_json(pb: Any) -> dict[str, Any]:
     Parameters
     ----------
     pb : ProblemBounds
-        :func:`lyapforce.workflow.problem_bounds`.
+        :func:`lyapforce.gains.workflow.problem_bounds`.
 
     Returns
     -------
@@ -724,7 +724,7 @@ def design_gains_text(run: Any, certified: bool | None = None) -> str:
     Parameters
     ----------
     run : Design
-        The design (:func:`lyapforce.workflow.design`).
+        The design (:func:`lyapforce.gains.workflow.design`).
     certified : bool, optional
         The verdict to state (default: the design's own; the main job's also counts the
         certificate's numpy re-check).
@@ -749,7 +749,7 @@ def solver_lines(stats: Any, inaccurate: bool, what: str) -> list[str]:
     Parameters
     ----------
     stats : SolveStats
-        :class:`lyapforce.synthesis.SolveStats` of the result.
+        :class:`lyapforce.gains.synthesis.SolveStats` of the result.
     inaccurate : bool
         Whether the result rests on inaccurate or unresolved solves (a WARNING line).
     what : str
@@ -812,7 +812,7 @@ def coverage_text(result: Any) -> str | None:
     Parameters
     ----------
     result : BoundsResult
-        :attr:`lyapforce.workflow.ProblemBounds.result`.
+        :attr:`lyapforce.gains.workflow.ProblemBounds.result`.
 
     Returns
     -------
@@ -851,20 +851,20 @@ def rho_window_text(interval: tuple[float, float] | None) -> str:
 def robustness_rho(res: Any) -> float:
     """The ρ at which a check's robustness factor γ* is attained: ρ_42, the window's lower end, 1/s.
 
-    γ* (:class:`~lyapforce.conditions.Margins`) is a supremum over ρ, not a value at the ρ the
+    γ* (:class:`~lyapforce.analysis.conditions.Margins`) is a supremum over ρ, not a value at the ρ the
     check used: as λ_M and Φ grow towards γ* times their values, the window of (41)-(43) shrinks
     to its lower end ρ_42, which does not depend on them.
 
     Parameters
     ----------
     res : CheckResult
-        The check (:func:`lyapforce.conditions.check`).
+        The check (:func:`lyapforce.analysis.conditions.check`).
 
     Returns
     -------
     float
     """
-    from ..closedloop import rho_window_ends
+    from lyapforce.analysis.closedloop import rho_window_ends
 
     g, b = res.gains, res.bounds
     return float(rho_window_ends(g.kp, g.kd, g.kf, g.ki, b.lambda_max, b.phi)[0])
@@ -876,7 +876,7 @@ def robustness_text(res: Any) -> str:
     Parameters
     ----------
     res : CheckResult
-        The check (:func:`lyapforce.conditions.check`).
+        The check (:func:`lyapforce.analysis.conditions.check`).
 
     Returns
     -------

@@ -1,17 +1,17 @@
 """``lyapforce bounds``: λ_m, λ_M and Φ of an arm over a workspace box, eqs. (28), (37).
 
-A thin layer over :func:`lyapforce.bounds.compute_bounds`: it parses the flags into a
+A thin layer over :func:`lyapforce.plant.bounds.compute_bounds`: it parses the flags into a
 :class:`~lyapforce.spec.RobotSpec` and a :class:`~lyapforce.spec.Workspace`, runs the search
 and prints the result (or its JSON). The optional PROBLEM file, as in the analysis commands,
 gives the robot and the workspace (box, e_max, branch and method: ``method = "proven"`` proves);
 the flags override them. Without it, defaults come from the built-in default problem.
 
 ``--branch`` (default ``worst``) picks the inverse-kinematics branch, defined geometrically
-in :mod:`lyapforce.robots` (:data:`BRANCH_HELP`): ``worst`` bounds every branch that reaches
+in :mod:`lyapforce.plant.robots` (:data:`BRANCH_HELP`): ``worst`` bounds every branch that reaches
 the whole box and reports the worst case, with the branch of each extreme and one
 ``branches`` entry per branch in ``--json``.
 
-``--proof`` proves the bounds instead (:func:`lyapforce.proof.proven_bounds`): rigorous
+``--proof`` proves the bounds instead (:func:`lyapforce.plant.proof.proven_bounds`): rigorous
 λ_m, λ_M, Φ and σ_min(J) over the box on the branch(es), by branch and bound in validated
 arithmetic, printed beside the sampled estimate with their relative gaps, the boxes and the
 time (``--json``: ``kind = "proven"``). ``--x-inf X,Y,Z`` checks that the error ball
@@ -32,12 +32,18 @@ from pathlib import Path
 
 import typer
 
-from ..bounds import DEFAULT_SAMPLES, compute_bounds
-from ..errors import ProofBudgetError, SingularWorkspaceError, SpecError
-from ..limits import check_samples
-from ..robots import ARM_BRANCHES, SUGGESTED_WORKSPACES, WORST_BRANCH, Robot, load_robot
-from ..spec import RobotSpec, Workspace, default_problem, load_problem, validate_branch
-from ._common import emit_json, fail, guarded
+from lyapforce.cli._common import emit_json, fail, guarded
+from lyapforce.errors import ProofBudgetError, SingularWorkspaceError, SpecError
+from lyapforce.plant.bounds import DEFAULT_SAMPLES, compute_bounds
+from lyapforce.plant.robots import (
+    ARM_BRANCHES,
+    SUGGESTED_WORKSPACES,
+    WORST_BRANCH,
+    Robot,
+    load_robot,
+)
+from lyapforce.runtime.limits import check_samples
+from lyapforce.spec import RobotSpec, Workspace, default_problem, load_problem, validate_branch
 
 __all__ = [
     "register",
@@ -54,7 +60,7 @@ ROBOTS = ("ur5", "panda", "puma560", "point")
 #: proven bounds so far are printed).
 EXIT_PROOF_INCOMPLETE = 3
 
-#: What ``--branch`` means (the geometric definition of :mod:`lyapforce.robots`).
+#: What ``--branch`` means (the geometric definition of :mod:`lyapforce.plant.robots`).
 BRANCH_HELP = (
     f"IK branch: {WORST_BRANCH} (default: every branch that reaches the whole box, worst case) "
     f"or one of {', '.join(ARM_BRANCHES)}. Shoulder left: seen from above, looking from the "
@@ -160,7 +166,7 @@ def bounds_command(
     proof: bool = typer.Option(
         False, "--proof", help="Prove the bounds (validated arithmetic) instead of estimating them."
     ),
-    # Defaults: lyapforce.proof's (not imported here, so that --help stays light; a test
+    # Defaults: lyapforce.plant.proof's (not imported here, so that --help stays light; a test
     # checks that these texts quote them).
     tol: float | None = typer.Option(
         None, "--tol", help="--proof: relative gap target between the proven and sampled λ_m, λ_M and Φ (> 0; default 0.05); σ_min(J) is proved positive and reported."
@@ -308,7 +314,11 @@ def _prove(
     quiet: bool,
 ) -> None:
     """``bounds --proof``: proven bounds beside the sampled ones, or the best proven so far."""
-    from ..proof import DEFAULT_MAX_BOXES, DEFAULT_TIME_LIMIT, proven_bounds  # only when proving
+    from lyapforce.plant.proof import (  # only when proving
+        DEFAULT_MAX_BOXES,
+        DEFAULT_TIME_LIMIT,
+        proven_bounds,
+    )
 
     if not (quiet or as_json):
         typer.echo(
@@ -331,7 +341,7 @@ def _prove(
             doc = exc.partial.document()
             doc.update(complete=False, error=str(exc))
             emit_json(doc)
-        from ..proof import BUDGET_HINT
+        from lyapforce.plant.proof import BUDGET_HINT
 
         text = str(exc).replace(BUDGET_HINT, "raise --time-limit or --max-boxes, loosen --tol, or shrink the box")
         fail(text, EXIT_PROOF_INCOMPLETE)

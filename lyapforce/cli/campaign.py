@@ -1,8 +1,8 @@
 """``lyapforce campaign``: many runs over sampled uncertainty, on a Dask cluster.
 
-A thin layer over :func:`lyapforce.campaign.run_campaign`. Gains are chosen as for
+A thin layer over :func:`lyapforce.simulation.campaign.run_campaign`. Gains are chosen as for
 ``lyapforce simulate`` (flags > ``[gains]`` > tuned), by the one workflow
-(:func:`lyapforce.workflow.design`).
+(:func:`lyapforce.gains.workflow.design`).
 """
 
 from __future__ import annotations
@@ -12,9 +12,7 @@ from typing import Annotated, Any
 
 import typer
 
-from ..limits import WORKERS_PER_CPU
-from ..spec import to_dict
-from ._common import (
+from lyapforce.cli._common import (
     Overrides,
     ProblemArg,
     QuietFlag,
@@ -28,7 +26,9 @@ from ._common import (
     rows_text,
     stage,
 )
-from .simulate import force_text, length_text, resolve_gains, simulated_problem
+from lyapforce.cli.simulate import force_text, length_text, resolve_gains, simulated_problem
+from lyapforce.runtime.limits import WORKERS_PER_CPU
+from lyapforce.spec import to_dict
 
 __all__ = ["register", "campaign_command", "print_campaign"]
 
@@ -91,11 +91,11 @@ def campaign_command(
 ) -> None:
     """Run many simulations over sampled stiffness, plane tilt, payload and start."""
     with stage("campaign: loading the libraries", quiet):
-        from ..campaign import run_campaign
+        from lyapforce.simulation.campaign import run_campaign
 
     output_path(plot, "--plot", (".png", ".svg"))
     prob = simulated_problem(flags.load(problem), quiet)
-    from ..campaign import campaign_size, scheduler_address
+    from lyapforce.simulation.campaign import campaign_size, scheduler_address
 
     campaign_size(prob, runs, duration=duration,  # refuse runaway work before tuning
                   workers=None if scheduler is not None else workers)
@@ -108,7 +108,7 @@ def campaign_command(
         seed=seed, scenario=scenario, controller=controller, duration=duration, show_progress=show,
     )
     if plot is not None:
-        from ..plots import plot_campaign
+        from lyapforce.presentation.plots import plot_campaign
 
         plot_campaign(res, plot)
     if json_out:

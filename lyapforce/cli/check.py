@@ -1,6 +1,6 @@
 """``lyapforce check``: are these gains certified? The ρ window, each condition's slack, margins.
 
-A thin layer over :func:`lyapforce.conditions.check`. Exit codes, for scripts: 0 when the gains
+A thin layer over :func:`lyapforce.analysis.conditions.check`. Exit codes, for scripts: 0 when the gains
 are certified, 1 when they are valid input but not certified, 2 for bad input (a message on
 stderr, no traceback).
 """
@@ -13,11 +13,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from ..format import gain_flags_text, linearized_verdict_text, prose
-from ..spec import positive_number, to_dict
-from ..status import LINEAR_SEARCH_ANY_SPD, BoundsKind, theorem_scope
-from ..workflow import problem_bounds
-from ._common import (
+from lyapforce.cli._common import (
     GivenGainsProblemArg,
     JsonFlag,
     Overrides,
@@ -34,9 +30,13 @@ from ._common import (
     robustness_rho,
     robustness_text,
 )
+from lyapforce.gains.workflow import problem_bounds
+from lyapforce.presentation.format import gain_flags_text, linearized_verdict_text, prose
+from lyapforce.spec import positive_number, to_dict
+from lyapforce.status import LINEAR_SEARCH_ANY_SPD, BoundsKind, theorem_scope
 
 if TYPE_CHECKING:  # the conditions are imported when the command runs, not for --help
-    from ..conditions import CheckResult
+    from lyapforce.analysis.conditions import CheckResult
 
 __all__ = ["register", "check_command", "render_check", "check_json", "render_headline",
            "repair_command_line", "EXIT_CERTIFIED", "EXIT_NOT_CERTIFIED"]
@@ -65,7 +65,7 @@ SLACK_UNITS = {"41": "N·s/m", "42": "1/s", "43": "N/m"}
 
 
 def render_check(res: CheckResult, *, per_unit_stiffness: bool = False) -> str:
-    """Human-readable summary of a :class:`~lyapforce.conditions.CheckResult`.
+    """Human-readable summary of a :class:`~lyapforce.analysis.conditions.CheckResult`.
 
     Parameters
     ----------
@@ -201,7 +201,7 @@ def render_headline(  # noqa: ANN001 - lazily imported types
     if covers is not None:
         lines.append(f"  covers: {covers}")
     if res.certified and region is not None:
-        from .tune import region_line
+        from lyapforce.cli.tune import region_line
 
         lines.append(region_line(*region))
     if not res.certified:
@@ -265,14 +265,16 @@ def check_command(
             rho = prob.design.rho
     gains = flags.gains_over(table, "the gains to check")
     rho = None if rho is None else positive_number("--rho", rho, unit="1/s")
-    from ..conditions import check  # imported when the command runs, not for --help
+    from lyapforce.analysis.conditions import (
+        check,  # imported when the command runs, not for --help
+    )
 
     res = check(gains, bounds, rho=rho, stiffness=stiffness)
     # Beside the certificate, the eigenvalue verdict of the linearised loop (27) over
     # the inertia bounds and the stiffness range; it needs the range, so only when one is given.
     lin = None
     if stiffness is not None:
-        from ..linear import linearized_verdict
+        from lyapforce.analysis.linear import linearized_verdict
 
         lin = linearized_verdict(gains, bounds, stiffness)
     if as_json:
@@ -293,7 +295,7 @@ def check_command(
     else:
         region = None
         if problem is not None and res.certified:  # the problem file gives the task and e_max
-            from .tune import problem_region
+            from lyapforce.cli.tune import problem_region
 
             region = problem_region(prob, gains, bounds)
         covers = None if pb is None else coverage_text(pb.result)
@@ -312,7 +314,7 @@ def linearized_json(lin) -> dict:  # noqa: ANN001 - LinearizedVerdict, imported 
     Parameters
     ----------
     lin : LinearizedVerdict
-        The verdict of :func:`lyapforce.linear.linearized_verdict`.
+        The verdict of :func:`lyapforce.analysis.linear.linearized_verdict`.
 
     Returns
     -------
@@ -343,7 +345,7 @@ def render_linearized(lin) -> str:  # noqa: ANN001 - LinearizedVerdict or None
                                   "a search, not a proof, for anisotropic B", plain=True)
     )
     if lin.lambda_min_assumed:
-        from ..closedloop import LAMBDA_MIN_ASSUMED_NOTE
+        from lyapforce.analysis.closedloop import LAMBDA_MIN_ASSUMED_NOTE
 
         text += f"\n  {LAMBDA_MIN_ASSUMED_NOTE} (give --lambda-min for the true inertia range)."
     return text

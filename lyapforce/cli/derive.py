@@ -1,11 +1,11 @@
 """``lyapforce derive``: the symbolic rebuild of the proof, its errata table, LaTeX or JSON.
 
-A thin layer over :func:`lyapforce.symbolic.derive`, answered from the derivation's results
-shipped with the package (:func:`lyapforce._forms.derivation_report`; no sympy is imported)
+A thin layer over :func:`lyapforce.derivation.symbolic.derive`, answered from the derivation's results
+shipped with the package (:func:`lyapforce.derivation.results.derivation_report`; no sympy is imported)
 unless they do not match the derivation's source or ``--rebuild`` is given. Text output
 (rich) by default; ``--latex`` prints a LaTeX fragment (the derived conditions, rho window,
 blocks and the equation table); ``--json`` prints
-:meth:`~lyapforce.symbolic.Derivation.to_document`, with ``"seconds"`` the time taken to
+:meth:`~lyapforce.derivation.symbolic.Derivation.to_document`, with ``"seconds"`` the time taken to
 obtain it and ``"source"`` ``"shipped"`` or ``"derived"``.
 """
 
@@ -17,20 +17,20 @@ from typing import TYPE_CHECKING, Any
 
 import typer
 
-from ..format import prose
-from ._common import emit_json, fail, guarded
+from lyapforce.cli._common import emit_json, fail, guarded
+from lyapforce.presentation.format import prose
 
 if TYPE_CHECKING:  # sympy is imported only when the derivation runs in this process
-    from ..symbolic import Derivation
+    from lyapforce.derivation.symbolic import Derivation
 
 __all__ = ["register", "derive_command", "render_text", "render_latex"]
 
 
 def _report(d: Derivation | Mapping[str, Any]) -> Mapping[str, Any]:
-    """The report of :func:`lyapforce._forms.derivation_report` for ``d`` (a Derivation or a report)."""
+    """The report of :func:`lyapforce.derivation.results.derivation_report` for ``d`` (a Derivation or a report)."""
     if isinstance(d, Mapping):
         return d
-    from .._codegen import report_of
+    from lyapforce.derivation.codegen import report_of
 
     report = report_of(d)
     report["document"].update(seconds=d.seconds, source="derived")
@@ -48,13 +48,13 @@ def render_text(d: Derivation | Mapping[str, Any], *, width: int = 160) -> str:
     """Summary and errata table as text (rich, no colour), in the reports' notation.
 
     The derivation's plain-text forms (sympy strings such as ``k_D**2*rho/(4*k_P)``, notes
-    with ``Vdot``, ``n^T``) are written with Unicode symbols by :func:`lyapforce.format.prose`,
+    with ``Vdot``, ``n^T``) are written with Unicode symbols by :func:`lyapforce.presentation.format.prose`,
     as the reports write them; ``--json`` keeps the sympy strings.
 
     Parameters
     ----------
     d : Derivation or dict
-        The derivation to print, or its report (:func:`lyapforce._forms.derivation_report`).
+        The derivation to print, or its report (:func:`lyapforce.derivation.results.derivation_report`).
     width : int
         Console width in characters.
 
@@ -112,7 +112,7 @@ def render_latex(d: Derivation | Mapping[str, Any]) -> str:
     Parameters
     ----------
     d : Derivation or dict
-        The derivation to print, or its report (:func:`lyapforce._forms.derivation_report`).
+        The derivation to print, or its report (:func:`lyapforce.derivation.results.derivation_report`).
 
     Returns
     -------
@@ -160,7 +160,8 @@ def derive_command(
     """Rebuild the paper's proof symbolically and print the errata table (printed vs derived)."""
     if latex and json_out:
         fail("--latex and --json are exclusive; choose one.")
-    from .._forms import derivation_report, shipped_status
+    from lyapforce.derivation.forms import shipped_status
+    from lyapforce.derivation.results import derivation_report
 
     report = derivation_report(rebuild=rebuild)
     if rebuild:
@@ -179,14 +180,14 @@ def _shipped_verdict(status: Any) -> str:  # noqa: ANN401 - a ShippedStatus
         return f"note: shipped results not used: {status.reason}"
     from pathlib import Path
 
-    from .. import _forms
-    from .._codegen import module_source
+    from lyapforce.derivation import forms as _forms
+    from lyapforce.derivation.codegen import module_source
 
     shipped = (Path(_forms.__file__).resolve().parent / _forms.SHIPPED_MODULE).read_text(encoding="utf-8")
     if module_source() == shipped:
         return "note: the shipped results equal this derivation's, form for form and verdict for verdict."
     return ("note: the shipped results DIFFER from this derivation's (another sympy version?); "
-            "regenerate them with `python -m lyapforce._codegen`.")
+            "regenerate them with `python -m lyapforce.derivation.codegen`.")
 
 
 def register(app: typer.Typer) -> None:

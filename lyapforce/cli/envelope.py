@@ -1,11 +1,11 @@
 """``lyapforce envelope``: which surfaces a gain set can touch, and how fast it can approach.
 
-A thin layer over :func:`lyapforce.envelope.envelope`. Gains: ``--kp --kd --kf --ki`` override
+A thin layer over :func:`lyapforce.gains.envelope.envelope`. Gains: ``--kp --kd --kf --ki`` override
 the problem's ``[gains]`` (a partial set replaces only those), which override tuned gains,
-through the one workflow (:func:`lyapforce.workflow.design`). ``--integral``,
+through the one workflow (:func:`lyapforce.gains.workflow.design`). ``--integral``,
 ``--integral-limit`` and ``--contact-threshold`` override the problem's ``[controller]``.
 It prints ``k_max_continuous``, ``k_max_sampled`` and ``approach_speed_max`` and the summary
-line; ``--json`` prints :meth:`lyapforce.envelope.Envelope.to_dict`.
+line; ``--json`` prints :meth:`lyapforce.gains.envelope.Envelope.to_dict`.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from typing import Annotated
 
 import typer
 
-from ._common import (
+from lyapforce.cli._common import (
     ContactThresholdOpt,
     IntegralLimitOpt,
     IntegralOpt,
@@ -30,7 +30,7 @@ from ._common import (
     override_flags,
     rows_text,
 )
-from .simulate import controller_overrides, resolve_gains
+from lyapforce.cli.simulate import controller_overrides, resolve_gains
 
 __all__ = ["register", "envelope_command"]
 
@@ -60,14 +60,15 @@ def envelope_command(
 
     Gains, bounds and stiffness range: the flags, else the problem's, as in check and tune.
     """
-    from ..envelope import EnvelopeStatus, envelope
+    from lyapforce.gains.envelope import envelope
+    from lyapforce.status import EnvelopeStatus
 
     output_path(plot, "--plot", (".png", ".svg"))
     prob = controller_overrides(flags.load(problem), integral, integral_limit, contact_threshold, None)
     choice = resolve_gains(prob, flags, show_progress=False if quiet else None)
     env = envelope(prob, design=choice, confirm=not no_confirm, figure=plot is not None or json_out)
     if plot is not None:
-        from ..plots import plot_envelope
+        from lyapforce.presentation.plots import plot_envelope
 
         plot_envelope(env, plot)
     if json_out:

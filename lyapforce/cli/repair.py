@@ -2,7 +2,7 @@
 
 Bounds come either from a problem file (its ``[bounds]`` table, or computed from its
 ``[robot]`` and ``[workspace]``; its limits and stiffness range are used too) or from the
-``--lambda-max``/``--phi`` flags. A thin layer over :func:`lyapforce.synthesis.repair`.
+``--lambda-max``/``--phi`` flags. A thin layer over :func:`lyapforce.gains.synthesis.repair`.
 """
 
 from __future__ import annotations
@@ -13,13 +13,7 @@ from typing import Annotated
 
 import typer
 
-from ..errors import SolverInaccurateWarning
-from ..format import prose
-from ..spec import to_dict
-from ..status import BoundsKind
-from ..synthesis import REPAIR_DISTANCE, RepairResult, repair
-from ..workflow import problem_bounds
-from ._common import (
+from lyapforce.cli._common import (
     GAIN_TEXT,
     GivenGainsProblemArg,
     JsonFlag,
@@ -33,6 +27,12 @@ from ._common import (
     robustness_text,
     solver_lines,
 )
+from lyapforce.errors import SolverInaccurateWarning
+from lyapforce.gains.synthesis import REPAIR_DISTANCE, RepairResult, repair
+from lyapforce.gains.workflow import problem_bounds
+from lyapforce.presentation.format import prose
+from lyapforce.spec import to_dict
+from lyapforce.status import BoundsKind
 
 __all__ = ["register", "render_repair", "repair_command"]
 
@@ -45,7 +45,7 @@ def _symbols(text: str) -> str:
 
 
 def render_repair(res: RepairResult, kind: BoundsKind = BoundsKind.GIVEN) -> str:
-    """Human-readable summary of a :class:`~lyapforce.synthesis.RepairResult`.
+    """Human-readable summary of a :class:`~lyapforce.gains.synthesis.RepairResult`.
 
     Parameters
     ----------

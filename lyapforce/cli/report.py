@@ -14,7 +14,7 @@ from typing import Annotated
 
 import typer
 
-from ._common import (
+from lyapforce.cli._common import (
     Overrides,
     ProblemArg,
     QuietFlag,
@@ -86,13 +86,13 @@ def report_command(
     quiet: QuietFlag = False,
 ) -> None:
     """Run the main job (bounds, gains, certificate, simulations) and write its report."""
-    from ..errors import SpecError
+    from lyapforce.errors import SpecError
 
     if out is not None and (html is not None or pdf is not None):
         raise SpecError("--out", "give either a folder (--out DIR) or files (--html FILE, --pdf FILE), not both.")
     folder = None
     if html is None and pdf is None:
-        from .tune import check_report_dir
+        from lyapforce.cli.tune import check_report_dir
 
         folder = DEFAULT_REPORT_DIR if out is None else out
         check_report_dir(folder, "--out")
@@ -100,7 +100,7 @@ def report_command(
     output_path(html, "--html", (".html", ".htm"))
     output_path(pdf, "--pdf", (".pdf",))
     with stage("report: loading the libraries", quiet):
-        from ..job import run_job
+        from lyapforce.job import run_job
 
     prob = flags.load(problem)
     if flags.gains():  # the flags replace the problem's [gains] (given gains: the report checks them)
@@ -116,11 +116,11 @@ def report_command(
         command=report_command_line(problem, html, pdf, quick=quick, out=out),
     )
     if folder is not None:
-        from .tune import write_job_folder
+        from lyapforce.cli.tune import write_job_folder
 
         paths = write_job_folder(job, folder)
     else:
-        from ..report import write_report_files
+        from lyapforce.report import write_report_files
 
         files = write_report_files(job, html=html, pdf=pdf)
         paths = [p for p in (files.html, files.pdf) if p is not None]

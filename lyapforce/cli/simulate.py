@@ -1,9 +1,9 @@
 """``lyapforce simulate``: one closed-loop run of a problem, printed or as JSON.
 
-A thin layer over :func:`lyapforce.simulate.simulate`. Gains: the ``--kp --kd --kf
+A thin layer over :func:`lyapforce.simulation.simulate.simulate`. Gains: the ``--kp --kd --kf
 --ki`` flags override the problem's ``[gains]`` (a partial set replaces only the gains
 given), which override gains tuned for the problem; all three through the one workflow,
-:func:`lyapforce.workflow.design`, so a run uses the gains ``lyapforce tune`` prints.
+:func:`lyapforce.gains.workflow.design`, so a run uses the gains ``lyapforce tune`` prints.
 """
 
 from __future__ import annotations
@@ -14,11 +14,7 @@ from typing import Annotated, Any
 
 import typer
 
-from ..format import fmt_below, fmt_vec
-from ..spec import Gains, Problem
-from ..tolerances import DISPLAY_FORCE_ATOL, DISPLAY_LENGTH_ATOL
-from ..workflow import GAIN_NAMES, Design, design
-from ._common import (
+from lyapforce.cli._common import (
     ContactThresholdOpt,
     IntegralLimitOpt,
     IntegralOpt,
@@ -36,6 +32,10 @@ from ._common import (
     rows_text,
     stage,
 )
+from lyapforce.gains.workflow import GAIN_NAMES, Design, design
+from lyapforce.runtime.numfmt import fmt_below, fmt_vec
+from lyapforce.spec import Gains, Problem
+from lyapforce.tolerances import DISPLAY_FORCE_ATOL, DISPLAY_LENGTH_ATOL
 
 __all__ = ["register", "simulate_command", "resolve_gains", "simulated_problem", "V_NOT_EVALUATED"]
 
@@ -66,8 +66,8 @@ def controller_overrides(
     -------
     Problem
     """
-    from ..errors import SpecError
-    from ..spec import ControllerSpec
+    from lyapforce.errors import SpecError
+    from lyapforce.spec import ControllerSpec
 
     c = problem.controller
     given = {
@@ -124,8 +124,8 @@ def sensor_overrides(
     -------
     SensorSpec
     """
-    from ..errors import SpecError
-    from ..spec import SensorSpec
+    from lyapforce.errors import SpecError
+    from lyapforce.spec import SensorSpec
 
     s = problem.sensor
     given = {"cutoff_hz": cutoff_hz, "filter_order": filter_order,
@@ -152,7 +152,7 @@ def sensor_overrides(
 
 
 def resolve_gains(problem: Problem, flags: Overrides, *, show_progress: bool | None = None) -> Design:
-    """The design a run uses (:func:`lyapforce.workflow.design`): flags > ``[gains]`` > tuned.
+    """The design a run uses (:func:`lyapforce.gains.workflow.design`): flags > ``[gains]`` > tuned.
 
     A partial set of flags replaces only the gains given; the others are the problem's
     ``[gains]`` or the tuned ones, exactly as ``lyapforce tune`` prints them.
@@ -176,7 +176,7 @@ def resolve_gains(problem: Problem, flags: Overrides, *, show_progress: bool | N
 
 
 def simulated_problem(problem: Problem, quiet: bool) -> Problem:
-    """The problem as the simulator runs it (:func:`lyapforce.simulate.simulation_problem`).
+    """The problem as the simulator runs it (:func:`lyapforce.simulation.simulate.simulation_problem`).
 
     What was put in place (e.g. the analytic point model for a problem without a robot) is
     said on stderr as one ``note:`` line, unless ``quiet``.
@@ -192,7 +192,7 @@ def simulated_problem(problem: Problem, quiet: bool) -> Problem:
     -------
     Problem
     """
-    from ..simulate import simulation_problem
+    from lyapforce.simulation.simulate import simulation_problem
 
     prob, note = simulation_problem(problem)
     if note and not quiet:
@@ -305,7 +305,7 @@ def simulate_command(
 ) -> None:
     """Simulate the arm in contact under the designed (or given) gains."""
     with stage("simulate: loading the libraries", quiet):
-        from ..simulate import SensorModel, simulate
+        from lyapforce.simulation.simulate import SensorModel, simulate
 
     output_path(plot, "--plot", (".png", ".svg"))
     prob = controller_overrides(flags.load(problem), integral, integral_limit, contact_threshold,
@@ -315,8 +315,8 @@ def simulate_command(
     spec = sensor_overrides(prob, cutoff_hz, filter_order, delay_samples, noise, sample_period)
     sensor = SensorModel.from_spec(spec, seed)
     prob = simulated_problem(prob, quiet)
-    from ..limits import check_planned_simulation
-    from ..simulate import DEFAULT_CONTINUOUS_STEP
+    from lyapforce.runtime.limits import check_planned_simulation
+    from lyapforce.simulation.simulate import DEFAULT_CONTINUOUS_STEP
 
     check_planned_simulation(  # refuse runaway work before tuning
         prob.simulation.duration if duration is None else duration,
@@ -337,7 +337,7 @@ def simulate_command(
             duration=duration, sample_period=sample_period, integrator=integrator, sensor=sensor,
         )
     if plot is not None:
-        from ..plots import plot_simulation
+        from lyapforce.presentation.plots import plot_simulation
 
         plot_simulation(res, plot)
     if json_out:

@@ -1,8 +1,8 @@
 """``lyapforce tune``: design certified gains for a problem file (default: the built-in problem).
 
-The command body calls the one workflow, :func:`lyapforce.workflow.design` (bounds, then tune
+The command body calls the one workflow, :func:`lyapforce.gains.workflow.design` (bounds, then tune
 with the controller's sample period as a constraint), which returns a
-:class:`~lyapforce.workflow.Design`; printing is separate (:func:`render_tune`), and
+:class:`~lyapforce.gains.workflow.Design`; printing is separate (:func:`render_tune`), and
 ``--report DIR`` runs the main job on the same design.
 """
 
@@ -16,12 +16,7 @@ from typing import Any
 
 import typer
 
-from ..errors import SolverInaccurateWarning
-from ..format import guaranteed_region_text, sampled_verdict_text
-from ..spec import to_dict
-from ..status import LINEAR_SEARCH_ANY_SPD, BoundsKind, SamplePeriodStatus, theorem_scope
-from ..workflow import Design, design, problem_bounds
-from ._common import (
+from lyapforce.cli._common import (
     JsonFlag,
     Overrides,
     ProblemArg,
@@ -37,6 +32,11 @@ from ._common import (
     solver_lines,
     stage,
 )
+from lyapforce.errors import SolverInaccurateWarning
+from lyapforce.gains.workflow import Design, design, problem_bounds
+from lyapforce.presentation.format import guaranteed_region_text, sampled_verdict_text
+from lyapforce.spec import to_dict
+from lyapforce.status import LINEAR_SEARCH_ANY_SPD, BoundsKind, SamplePeriodStatus, theorem_scope
 
 __all__ = ["register", "render_tune", "render_headline", "guaranteed_region", "problem_region", "region_line",
            "render_simulations", "tune_command", "tune_json", "write_tune_report", "write_job_folder",
@@ -62,7 +62,7 @@ def render_headline(run: Design, roa=None, e_max: float | None = None, report: P
     run : Design
         The design.
     roa : RegionOfAttraction, optional
-        :func:`lyapforce.attraction.region_of_attraction` of the design (None: not computed).
+        :func:`lyapforce.analysis.attraction.region_of_attraction` of the design (None: not computed).
     e_max : float, optional
         The error radius over which Φ holds, m.
     report : Path, optional
@@ -102,7 +102,7 @@ def region_line(roa, e_max: float | None) -> str:  # noqa: ANN001 - RegionOfAttr
     Parameters
     ----------
     roa : RegionOfAttraction
-        :func:`lyapforce.attraction.region_of_attraction`.
+        :func:`lyapforce.analysis.attraction.region_of_attraction`.
     e_max : float
         The error radius over which Φ holds, m.
 
@@ -137,9 +137,9 @@ def problem_region(problem, gains, plant):  # noqa: ANN001, ANN201 - Problem, Ga
     """
     import dataclasses
 
-    from ..attraction import region_of_attraction
-    from ..errors import LyapforceError
-    from ..spec import Workspace
+    from lyapforce.analysis.attraction import region_of_attraction
+    from lyapforce.errors import LyapforceError
+    from lyapforce.spec import Workspace
 
     ws = problem.workspace
     e_max = float(next(f.default for f in dataclasses.fields(Workspace) if f.name == "e_max")) if ws is None else float(ws.e_max)
@@ -182,7 +182,7 @@ def render_simulations(job) -> str:  # noqa: ANN001 - JobResult, imported lazily
     -------
     str
     """
-    from ..report.wording import summary_groups
+    from lyapforce.report.wording import summary_groups
 
     groups = summary_groups(job)
     group = next((g for g in groups if g["id"] == "simulation"), None)
@@ -199,7 +199,7 @@ def render_simulations(job) -> str:  # noqa: ANN001 - JobResult, imported lazily
 
 
 def render_tune(run: Design, region=None, report: Path | None = None) -> str:  # noqa: ANN001
-    """Human-readable summary of a tuned :class:`~lyapforce.workflow.Design`.
+    """Human-readable summary of a tuned :class:`~lyapforce.gains.workflow.Design`.
 
     The headline (verdict, scope, assumptions, guaranteed region), then gains, ρ, margins,
     objective, active limits, the sample-period verdict.
@@ -443,13 +443,13 @@ def check_report_dir(path: Path, option: str = "--report") -> None:
     SpecError
         A file where the folder should be, a missing parent, or a read-only place.
     """
-    from ..errors import SpecError
+    from lyapforce.errors import SpecError
 
     if path.exists() and not path.is_dir():
         raise SpecError(option, f"{str(path)!r} is a file; give a folder for report.html, "
                                    "report.pdf and report.json.")
     parent = path if path.exists() else path.parent
-    from .._io import OutputError, check_writable, missing_folder
+    from lyapforce.runtime.io import OutputError, check_writable, missing_folder
 
     if not parent.is_dir():
         raise SpecError(option, missing_folder(parent))
@@ -481,8 +481,8 @@ def write_job_folder(job, out_dir: Path) -> list[Path]:  # noqa: ANN001 - JobRes
     """
     import json
 
-    from ..job import job_document
-    from ..report import write_reports
+    from lyapforce.export.report_json import job_document
+    from lyapforce.report import write_reports
 
     # The JSON is built first and written with the HTML and PDF as one unit: a failure of
     # any of the three keeps the old folder's three files as they were.
@@ -500,10 +500,10 @@ def write_tune_report(
     Parameters
     ----------
     run : Design
-        The bounds and design of :func:`lyapforce.workflow.design` (not computed again).
+        The bounds and design of :func:`lyapforce.gains.workflow.design` (not computed again).
     out_dir : Path
         Folder for ``report.html``, ``report.pdf`` and ``report.json`` (created when missing);
-        ``report.json`` is :func:`lyapforce.job.job_document`, valid against
+        ``report.json`` is :func:`lyapforce.export.report_json.job_document`, valid against
         ``lyapforce/data/report.schema.json``.
     problem_file : Path, optional
         The problem file, for the reproducing command (None: the built-in default).
@@ -520,7 +520,7 @@ def write_tune_report(
     (ReportFiles, JobResult)
         The files written and the job (for the command's summary of the simulations).
     """
-    from ..job import run_job
+    from lyapforce.job import run_job
 
     source = "built-in default" if problem_file is None else str(problem_file)
     command = "lyapforce tune" + ("" if problem_file is None else f" {problem_file}") + f" --report {out_dir}"
@@ -528,7 +528,7 @@ def write_tune_report(
         run.problem, show_progress=False if quiet else None, quick=quick, source=source, command=command,
         designed=run, designed_seconds=seconds,
     )
-    from ..report import ReportFiles
+    from lyapforce.report import ReportFiles
 
     html, pdf, _ = write_job_folder(job, out_dir)
     return ReportFiles(html=html, pdf=pdf), job

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import typer
 
-from ..spec import problem_json_schema
-from ._common import emit_json, guarded, load_problem_arg
+from lyapforce.cli._common import emit_json, guarded, load_problem_arg
+from lyapforce.spec import problem_json_schema
 
 __all__ = ["register", "validate_command"]
 

@@ -20,12 +20,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from .._io import atomic_write_many
-from ..job import JobResult
-from ._context import SECTIONS
-from .figures import report_figures
-from .html import render_html
-from .pdf import render_pdf
+from lyapforce.job import JobResult
+from lyapforce.report._context import SECTIONS
+from lyapforce.report.figures import report_figures
+from lyapforce.report.html import render_html
+from lyapforce.report.pdf import render_pdf
+from lyapforce.runtime.io import atomic_write_many
 
 __all__ = ["SECTIONS", "ReportFiles", "render_html", "render_pdf", "write_reports", "write_report_files"]
 
@@ -54,7 +54,7 @@ def write_report_files(
 
     The figures are drawn once and shared by both renderers.
     Both files are rendered first and then replaced atomically, together
-    (:func:`lyapforce._io.atomic_write_many`): no file is ever half-written, and when
+    (:func:`lyapforce.runtime.io.atomic_write_many`): no file is ever half-written, and when
     either cannot be written both keep their previous contents.
 
     Parameters

@@ -11,12 +11,11 @@ from typing import Any
 
 import numpy as np
 
-from ..envelope import SPEED_RANGE, STIFFNESS_RANGE, EnvelopeStatus
-from ..job import Beyond, JobResult, Run, envelope_scope_text
-from ..status import SIMULATED
-from ._format import fmt, fmt_interval, fmt_vec, sensor_text
-from .math import MathConversionError, prose, to_typst
-from .wording import (
+from lyapforce.analysis.stiffness import STIFFNESS_RANGE
+from lyapforce.job import Beyond, JobResult, Run, envelope_scope_text
+from lyapforce.report._format import fmt, fmt_interval, fmt_vec, sensor_text
+from lyapforce.report.math import MathConversionError, prose, to_typst
+from lyapforce.report.wording import (
     CAMPAIGN_METRICS,
     CONTROLLER,
     POLYTOPIC_RATE_LABEL,
@@ -30,6 +29,8 @@ from .wording import (
     summary_groups,
     verdict_text,
 )
+from lyapforce.simulation.approach import SPEED_RANGE
+from lyapforce.status import SIMULATED, EnvelopeStatus
 
 __all__ = ["SECTIONS", "build_context", "sym"]
 

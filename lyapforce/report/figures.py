@@ -17,9 +17,9 @@ matplotlib.use("Agg")
 
 from matplotlib.figure import Figure  # noqa: E402
 
-from .._forkmap import fork_map  # noqa: E402
-from ..job import JobResult, Run  # noqa: E402
-from ..plots import plot_envelope, plot_region_grid, simulation_figure  # noqa: E402
+from lyapforce.job import JobResult, Run  # noqa: E402
+from lyapforce.presentation.plots import plot_envelope, plot_region_grid, simulation_figure  # noqa: E402
+from lyapforce.runtime.forkmap import fork_map  # noqa: E402
 
 __all__ = ["runs_figure", "to_svg", "report_figures"]
 
@@ -47,14 +47,14 @@ def to_svg(fig: Figure, name: str) -> str:
 
 
 def runs_figure(runs: Sequence[Run], *, title: str = "") -> Figure:
-    """The simulation figure of some runs overlaid (:func:`lyapforce.plots.simulation_figure`).
+    """The simulation figure of some runs overlaid (:func:`lyapforce.presentation.plots.simulation_figure`).
 
     Parameters
     ----------
     runs : sequence of Run
         The job's runs whose traces the figure overlays.
     title : str
-        As for :func:`~lyapforce.plots.simulation_figure`.
+        As for :func:`~lyapforce.presentation.plots.simulation_figure`.
 
     Returns
     -------
@@ -74,8 +74,8 @@ def report_figures(job: JobResult) -> list[dict[str, str]]:
     """Every figure of a report, as SVG with its id and caption.
 
     One figure per simulated scenario (all controllers of that scenario overlaid) and,
-    when the job computed them, the certified region (:func:`lyapforce.plots.plot_region_grid`)
-    and the envelope (:func:`lyapforce.plots.plot_envelope`).
+    when the job computed them, the certified region (:func:`lyapforce.presentation.plots.plot_region_grid`)
+    and the envelope (:func:`lyapforce.presentation.plots.plot_envelope`).
 
     Parameters
     ----------

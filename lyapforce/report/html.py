@@ -15,11 +15,11 @@ from typing import Any
 
 from markupsafe import Markup
 
-from .. import __version__
-from ..job import JobResult
-from ._context import build_context
-from .figures import report_figures
-from .math import EQUATIONS, to_mathml
+from lyapforce import __version__
+from lyapforce.job import JobResult
+from lyapforce.report._context import build_context
+from lyapforce.report.figures import report_figures
+from lyapforce.report.math import EQUATIONS, to_mathml
 
 __all__ = ["render_html"]
 

@@ -1,7 +1,7 @@
 """Math as a reader sees it: LaTeX → MathML (HTML), LaTeX → typst math (PDF), and prose.
 
 The LaTeX strings here are lyapforce's own, never user input: the fixed equations below, the
-paper's print (:mod:`lyapforce.paper`) and the derivation's forms (:mod:`lyapforce.symbolic`,
+paper's print (:mod:`lyapforce.derivation.paper`) and the derivation's forms (:mod:`lyapforce.derivation.symbolic`,
 sympy's LaTeX printer). They reach the HTML through :func:`to_mathml` (latex2mathml) and the
 PDF through :func:`to_typst` (a converter restricted to the LaTeX these sources emit, whose
 output is typst *math* built only from the tokens it recognises). Anything that fails to
@@ -18,8 +18,10 @@ from xml.etree import ElementTree
 
 from markupsafe import Markup
 
-from ..errors import LyapforceError
-from ..format import prose  # the derivation's plain-text notation in Unicode, one home
+from lyapforce.errors import LyapforceError
+from lyapforce.presentation.format import (
+    prose,  # the derivation's plain-text notation in Unicode, one home
+)
 
 __all__ = ["to_mathml", "to_typst", "prose", "MathConversionError", "EQUATIONS"]
 

@@ -12,11 +12,11 @@ from __future__ import annotations
 import json
 from importlib import resources
 
-from .. import __version__
-from ..errors import LyapforceError
-from ..job import JobResult
-from ._context import build_context
-from .figures import report_figures
+from lyapforce import __version__
+from lyapforce.errors import LyapforceError
+from lyapforce.job import JobResult
+from lyapforce.report._context import build_context
+from lyapforce.report.figures import report_figures
 
 __all__ = ["ReportRenderError", "render_pdf", "typst_inputs"]
 

@@ -13,15 +13,15 @@ from __future__ import annotations
 import shlex
 from typing import Any
 
-from ..format import (
+from lyapforce.job import JobResult, Run
+from lyapforce.presentation.format import (
     gain_flags_text,
     guaranteed_region_text,
     linearized_verdict_text,
     sampled_verdict_text,
 )
-from ..job import JobResult, Run
-from ..status import BoundsKind, SamplePeriodStatus, ScopeGroup
-from ._format import fmt, fmt_interval
+from lyapforce.report._format import fmt, fmt_interval
+from lyapforce.status import BoundsKind, SamplePeriodStatus, ScopeGroup
 
 __all__ = [
     "SCENARIO",
@@ -51,7 +51,7 @@ SCENARIO = {
 #: How a report names each controller.
 CONTROLLER = {"paper": "paper law (16)", "full": "full compensation (9)+(11)"}
 
-#: (attribute of lyapforce.simulate.SimulationMetrics, label, unit) shown in reports.
+#: (attribute of lyapforce.simulation.simulate.SimulationMetrics, label, unit) shown in reports.
 RUN_METRICS: tuple[tuple[str, str, str], ...] = (
     ("final_force_error", "final force error", "N"),
     ("final_tangential_error", "final tangential error", "m"),
@@ -67,7 +67,7 @@ RUN_METRICS: tuple[tuple[str, str, str], ...] = (
     ("v_nonincreasing", "V (29) non-increasing (—: the proof does not cover the run)", ""),
 )
 
-#: (attribute of lyapforce.campaign.CampaignSummary, label, unit) shown in reports.
+#: (attribute of lyapforce.simulation.campaign.CampaignSummary, label, unit) shown in reports.
 CAMPAIGN_METRICS: tuple[tuple[str, str, str], ...] = (
     ("worst_final_force_error", "final force error", "N"),
     ("worst_final_force_rel_error", "final relative force error", ""),
@@ -83,7 +83,7 @@ CAMPAIGN_METRICS: tuple[tuple[str, str, str], ...] = (
     ("errors", "runs that failed to start", ""),
 )
 
-#: What each certificate matrix of :class:`lyapforce.conditions.Certificate` is, by name prefix.
+#: What each certificate matrix of :class:`lyapforce.analysis.conditions.Certificate` is, by name prefix.
 _BLOCK_DESCRIPTIONS = (
     ("P40_xe(lambda_max)", "P (40), (ẋ, e) block at the worst-case inertia B = λ_M I (6×6)"),
     ("P40_xe(lambda_min)", "P (40), (ẋ, e) block at B = λ_m I (6×6)"),
@@ -98,7 +98,7 @@ def block_description(name: str) -> str:
     Parameters
     ----------
     name : str
-        A key of :attr:`lyapforce.conditions.Certificate.eigenvalues`.
+        A key of :attr:`lyapforce.analysis.conditions.Certificate.eigenvalues`.
 
     Returns
     -------
@@ -146,7 +146,7 @@ def polytopic_status_text(pc: Any) -> str:
     Parameters
     ----------
     pc : PolytopicCertificate or None
-        :func:`lyapforce.polytopic.max_decay_rate`'s result (None: the SDP failed).
+        :func:`lyapforce.analysis.polytopic.max_decay_rate`'s result (None: the SDP failed).
 
     Returns
     -------
@@ -166,7 +166,7 @@ def campaign_sampled_text(c: Any) -> str:
     Parameters
     ----------
     c : CampaignResult
-        :class:`lyapforce.campaign.CampaignResult`.
+        :class:`lyapforce.simulation.campaign.CampaignResult`.
 
     Returns
     -------
@@ -314,7 +314,7 @@ def envelope_confirmation(env: Any) -> str:
     Parameters
     ----------
     env : Envelope
-        :class:`lyapforce.envelope.Envelope`.
+        :class:`lyapforce.gains.envelope.Envelope`.
 
     Returns
     -------

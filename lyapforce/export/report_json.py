@@ -1,0 +1,343 @@
+"""``report.json``: the main job's machine-readable document and its JSON Schema.
+
+:func:`job_document` turns a :class:`lyapforce.job.JobResult` into the document written
+beside the HTML and PDF reports; :func:`job_document_schema` derives its schema from the
+result types, and :func:`write_document_schema` writes it to :data:`SCHEMA_PATH` (shipped
+in ``lyapforce/data``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+from lyapforce.analysis.conditions import ConditionResult, Margins
+from lyapforce.analysis.linear import LinearizedVerdict
+from lyapforce.analysis.stiffness import SampledStiffnessLimit
+from lyapforce.job import JobResult, envelope_scope_text, simulation_scope
+from lyapforce.plant.bounds import BoundsResult
+from lyapforce.simulation.approach import ApproachCheck, ApproachLimit
+from lyapforce.simulation.campaign import CampaignSummary
+from lyapforce.simulation.simulate import SimulationMetrics
+from lyapforce.spec import Gains, to_dict
+from lyapforce.status import GainSource, Scope, Verdict
+
+__all__ = [
+    "DOCUMENT_VERSION",
+    "job_document",
+    "job_document_schema",
+    "SCHEMA_PATH",
+    "write_document_schema",
+]
+
+
+# --------------------------------------------------------------------------- machine-readable result
+#: Version of the ``report.json`` layout (:func:`job_document`); bumped when a key changes meaning.
+DOCUMENT_VERSION = "1"
+
+
+def _scope_doc(scope: Scope | None) -> dict[str, Any] | None:
+    return None if scope is None else scope.document()
+
+
+def job_document(job: JobResult) -> dict[str, Any]:
+    """The machine-readable job result written as ``report.json`` (schema: :func:`job_document_schema`).
+
+    Keys: ``schema_version``, ``problem`` (the problem as loaded), ``source``, ``command``,
+    ``created``, ``quick``, ``bounds`` (:class:`lyapforce.plant.bounds.BoundsResult`: λ_m, λ_M, Φ in
+    kg, kind, where each extreme occurs, and IK ``branches`` when the bounds have them),
+    ``gains``, ``gain_source``, ``rho`` and ``rho_interval`` (1/s), ``verdict`` (``certified``,
+    ``verdict``, ``scope`` — the theorem's), ``conditions``, ``margins``, ``certificate``,
+    ``simulations`` (per run: scenario, controller, converged, lost_contact, the simulation's
+    ``metrics`` including ``peak_force`` in N, ``scope``, the IK ``branch`` it ran on),
+    ``campaign`` (the campaign's summary, ``peak_force``, ``scope``, ``branch``; null when none ran), ``linearised`` (each beyond-the-paper
+    result with its ``scope``), ``region_of_attraction`` (with its scope), ``envelope`` (the
+    three numbers ``k_max_continuous``, ``k_max_sampled`` in N/m and ``approach_speed_max`` in
+    m/s, the summary line, the details and the nonlinear checks, with its ``scope``; null when
+    it could not be computed), ``versions``, ``notes``.
+
+    Parameters
+    ----------
+    job : JobResult
+        The computed job.
+
+    Returns
+    -------
+    dict
+        JSON-ready (``json.dumps(..., allow_nan=False)`` works).
+    """
+    d, b, c = job.design, job.beyond, job.campaign
+    chk = d.check
+    sims = [
+        {
+            "scenario": r.scenario,
+            "controller": r.controller,
+            "converged": r.converged,
+            "lost_contact": r.lost_contact,
+            "metrics": to_dict(r.metrics),
+            "scope": _scope_doc(r.scope),
+            "branch": job.simulation_branch,
+        }
+        for r in job.runs
+    ]
+    campaign = None
+    if c is not None:
+        campaign = {
+            "summary": to_dict(c.summary),
+            "peak_force": job.campaign_peak_force,
+            "scope": _scope_doc(simulation_scope(c.sample_period)),
+            "branch": job.simulation_branch,
+        }
+    linearised = roa = None
+    if b is not None:
+        rc, pc = b.comparison, b.polytopic
+        linearised = {
+            "exact_region": {
+                "grid_points": len(rc.kp) * len(rc.kd), "stable_count": rc.stable_count,
+                "certified_count": rc.certified_count, "certified_share": rc.certified_share,
+                "certified_linear_share": rc.certified_linear_share,
+                "certified_unstable": rc.certified_unstable, "scope": _scope_doc(b.exact_scope),
+            },
+            "eigenvalue_verdict": {**to_dict(b.linearized), "scope": _scope_doc(b.linearized_scope)},
+            "polytopic": {
+                "feasible": None if pc is None else pc.certified,
+                "decay_rate": None if pc is None or not pc.certified else pc.alpha,
+                "vertices": None if pc is None else pc.vertices,
+                "status": None if pc is None else pc.status,
+                "scope": _scope_doc(b.polytopic_scope),
+            },
+            "sample_period": {
+                "period": b.sample_period,
+                "max_period": None if b.period_limit is None else b.period_limit.max_period,
+                "max_period_delay": None if b.period_limit_delay is None else b.period_limit_delay.max_period,
+                "scope": _scope_doc(b.sampled_scope),
+            },
+        }
+        a = b.attraction
+        roa = {
+            "e_max": b.e_max, "e_max_assumed": b.e_max_assumed,
+            "region": None if a is None else {
+                k: v for k, v in to_dict(a).items()
+                if k in ("rho", "level", "guaranteed_error", "guaranteed_error_tangential", "guaranteed_speed")
+            },
+            "scope": _scope_doc(b.attraction_scope),
+        }
+    envelope = None
+    if job.envelope is not None:
+        e = job.envelope
+        envelope = {
+            "k_max_continuous": e.k_max_continuous,
+            "k_max_sampled": e.k_max_sampled.k_max,
+            "approach_speed_max": e.approach.speed_max,
+            "summary": e.summary(),
+            "sample_period": e.sample_period,
+            "k_max_sampled_detail": to_dict(e.k_max_sampled),
+            "approach": to_dict(e.approach),
+            "checks": [to_dict(c) for c in e.checks],
+            "notes": list(e.notes),
+            "scope": {**_scope_doc(job.envelope_scope), "text": envelope_scope_text(e, job.envelope_scope)},
+        }
+    doc = {
+        "schema_version": DOCUMENT_VERSION,
+        "problem": to_dict(job.problem),
+        "source": job.source,
+        "command": job.command,
+        "created": job.created,
+        "quick": job.quick,
+        "bounds": to_dict(d.bounds.result),
+        "gains": to_dict(d.gains),
+        "gain_source": str(d.source),
+        "rho": d.rho,
+        "rho_interval": None if chk.rho_interval is None else list(chk.rho_interval),
+        "verdict": {
+            "certified": job.certified,
+            "verdict": str(Verdict.CERTIFIED if job.certified else Verdict.NOT_CERTIFIED),
+            "scope": _scope_doc(job.scope),
+        },
+        "conditions": {str(eq): to_dict(c) for eq, c in chk.conditions.items()},
+        "margins": {**to_dict(chk.margins), "robustness_min": float(job.problem.design.robustness_min),
+                    "force_rate": job.force_rate},
+        "certificate": {"verified": not job.certificate_failures, "failures": list(job.certificate_failures)},
+        "simulations": sims,
+        "campaign": campaign,
+        "linearised": linearised,
+        "region_of_attraction": roa,
+        "envelope": envelope,
+        "versions": dict(job.versions),
+        "notes": list(job.notes),
+    }
+    return to_dict(doc)
+
+
+def _type_schema(tp: Any) -> dict[str, Any]:
+    """JSON Schema of one annotated field type (the subset the job's documents use)."""
+    import types
+    import typing
+
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        inner = _type_schema(args[0]) if len(args) == 1 else {}
+        if "type" in inner:
+            t = inner["type"]
+            types_ = [*(t if isinstance(t, list) else [t])]
+            inner = {**inner, "type": types_ if "null" in types_ else [*types_, "null"]}
+        return inner
+    if isinstance(tp, type) and issubclass(tp, bool):
+        return {"type": "boolean"}
+    if isinstance(tp, type) and issubclass(tp, str):
+        return {"type": "string"}
+    if isinstance(tp, type) and issubclass(tp, int):
+        return {"type": "integer"}
+    if tp is float:
+        return {"type": ["number", "null"]}  # non-finite floats are written as null
+    if origin in (tuple, list) or tp in (tuple, list):
+        # tuple[X, ...] and list[X]: items X; tuple[X, Y, Z]: exactly those items
+        args = typing.get_args(tp)
+        if len(args) == 2 and args[1] is Ellipsis or origin is list and len(args) == 1:
+            item = _type_schema(args[0])
+            return {"type": "array", "items": item} if item else {"type": "array"}
+        if args:
+            return {"type": "array", "prefixItems": [_type_schema(a) for a in args],
+                    "minItems": len(args), "maxItems": len(args)}
+        return {"type": "array"}
+    if dataclasses.is_dataclass(tp):
+        return _dataclass_schema(tp)
+    return {}
+
+
+def _dataclass_schema(cls: type) -> dict[str, Any]:
+    """JSON Schema of ``to_dict`` of a dataclass: every field required, typed from its annotation."""
+    import typing
+
+    hints = typing.get_type_hints(cls)
+    props = {f.name: _type_schema(hints[f.name]) for f in dataclasses.fields(cls)}
+    return {"type": "object", "properties": props, "required": sorted(props)}
+
+
+def _with_scope(schema: dict[str, Any], scope: dict[str, Any] | None, **extra: Any) -> dict[str, Any]:
+    """``schema`` (an object) with a required ``scope`` (when given) and further properties."""
+    props = dict(schema["properties"], **extra)
+    if scope is not None:
+        props["scope"] = scope
+    return {"type": "object", "properties": props, "required": sorted(props)}
+
+
+def job_document_schema() -> dict[str, Any]:
+    """The JSON Schema (draft 2020-12) of :func:`job_document`, generated from the result types.
+
+    Shipped as ``lyapforce/data/report.schema.json``; a test checks the file is this schema.
+
+    Returns
+    -------
+    dict
+    """
+    num = {"type": ["number", "null"]}
+    scope = _dataclass_schema(Scope)
+    scope["properties"].update(
+        group={"enum": ["theorem", "linearised", "simulation"]},
+        covers_robot={"type": "boolean"},
+        bounds_proven={"type": ["boolean", "null"]},
+        text={"type": "string"},
+    )
+    scope["required"] = sorted(scope["properties"])
+
+    def obj(props: dict[str, Any]) -> dict[str, Any]:
+        return {"type": "object", "properties": props, "required": sorted(props)}
+
+    run = obj({
+        "scenario": {"type": "string"}, "controller": {"type": "string"},
+        "converged": {"type": "boolean"}, "lost_contact": {"type": "boolean"},
+        "metrics": _dataclass_schema(SimulationMetrics), "scope": scope,
+        "branch": {"type": ["string", "null"]},
+    })
+    campaign = obj({"summary": _dataclass_schema(CampaignSummary), "peak_force": num, "scope": scope,
+                    "branch": {"type": ["string", "null"]}})
+    linearised = obj({
+        "exact_region": obj({
+            "grid_points": {"type": "integer"}, "stable_count": {"type": "integer"},
+            "certified_count": {"type": "integer"}, "certified_share": num,
+            "certified_linear_share": num, "certified_unstable": {"type": "integer"}, "scope": scope,
+        }),
+        "eigenvalue_verdict": _with_scope(_dataclass_schema(LinearizedVerdict), scope),
+        "polytopic": obj({
+            "feasible": {"type": ["boolean", "null"]}, "decay_rate": num,
+            "vertices": {"type": ["string", "null"]}, "status": {"type": ["string", "null"]},
+            "scope": scope,
+        }),
+        "sample_period": obj({"period": num, "max_period": num, "max_period_delay": num, "scope": scope}),
+    })
+    region = obj({"rho": num, "level": num, "guaranteed_error": num,
+                  "guaranteed_error_tangential": num, "guaranteed_speed": num})
+    roa = obj({"e_max": num, "e_max_assumed": {"type": "boolean"},
+               "region": {"anyOf": [region, {"type": "null"}]}, "scope": scope})
+    envelope = obj({
+        "k_max_continuous": num, "k_max_sampled": num, "approach_speed_max": num,
+        "summary": {"type": "string"}, "sample_period": num,
+        "k_max_sampled_detail": _dataclass_schema(SampledStiffnessLimit),
+        "approach": _dataclass_schema(ApproachLimit),
+        "checks": {"type": "array", "items": _dataclass_schema(ApproachCheck)},
+        "notes": {"type": "array", "items": {"type": "string"}}, "scope": scope,
+    })
+    schema = obj({
+        "schema_version": {"const": DOCUMENT_VERSION},
+        "problem": {"type": "object"},
+        "source": {"type": "string"},
+        "command": {"type": "string"},
+        "created": {"type": "string"},
+        "quick": {"type": "boolean"},
+        "bounds": _dataclass_schema(BoundsResult),
+        "gains": _dataclass_schema(Gains),
+        "gain_source": {"enum": [str(v) for v in GainSource]},
+        "rho": num,
+        "rho_interval": {"anyOf": [{"type": "array", "items": num, "minItems": 2, "maxItems": 2},
+                                   {"type": "null"}]},
+        "verdict": obj({"certified": {"type": "boolean"},
+                        "verdict": {"enum": [str(v) for v in Verdict]}, "scope": scope}),
+        "conditions": {"type": "object", "additionalProperties": _dataclass_schema(ConditionResult)},
+        "margins": _with_scope(_dataclass_schema(Margins), None, robustness_min=num, force_rate=num),
+        "certificate": obj({"verified": {"type": "boolean"},
+                            "failures": {"type": "array", "items": {"type": "string"}}}),
+        "simulations": {"type": "array", "items": run},
+        "campaign": {"anyOf": [campaign, {"type": "null"}]},
+        "linearised": {"anyOf": [linearised, {"type": "null"}]},
+        "region_of_attraction": {"anyOf": [roa, {"type": "null"}]},
+        "envelope": {"anyOf": [envelope, {"type": "null"}]},
+        "versions": {"type": "object", "additionalProperties": {"type": "string"}},
+        "notes": {"type": "array", "items": {"type": "string"}},
+    })
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "lyapforce job result (report.json)",
+        "description": "Written by `lyapforce tune --report DIR` as DIR/report.json; generated by "
+        "lyapforce.export.report_json.job_document_schema. Forces in N, lengths in m, inertias in kg, rates in "
+        "1/s. Each verdict carries its scope: what loop, which inertias B, whether B and k may "
+        "vary in time, and how strong the evidence is.",
+        **schema,
+    }
+
+
+#: Where the shipped schema of ``report.json`` lives.
+SCHEMA_PATH = Path(__file__).resolve().parents[1] / "data" / "report.schema.json"
+
+
+def write_document_schema(path: Path = SCHEMA_PATH) -> Path:
+    """Write :func:`job_document_schema` to ``path`` (the shipped ``report.schema.json``).
+
+    Run after changing a result type that ``report.json`` contains; a test fails until the
+    shipped file matches the code.
+
+    Parameters
+    ----------
+    path : Path
+        Target file (default: the package's ``data/report.schema.json``).
+
+    Returns
+    -------
+    Path
+    """
+    import json
+
+    path.write_text(json.dumps(job_document_schema(), indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+    return path

@@ -1,0 +1,349 @@
+r"""The envelope of a gain set: which surfaces it can touch and how fast it can approach them.
+
+The paper's conditions (41)–(43) do not involve the stiffness ``k``: in continuous time they
+certify every ``k > 0``. The digital loop with a force filter and a delay is stable only up
+to some stiffness, and the printed law (16) integrates ``f_d - f`` in free space, so it hits
+the surface with a wound-up integral. This module gathers, for one gain set and one loop, the
+answers computed by :mod:`lyapforce.analysis.stiffness` (``k_max_continuous``,
+``k_max_sampled``) and :mod:`lyapforce.simulation.approach` (``approach_speed_max``, the
+confirmation runs and the impact map) into one :class:`Envelope`, designing the gains with
+:func:`lyapforce.gains.workflow.design` when none are given:
+
+``k_max_continuous``
+    The largest stiffness for which the linearised continuous loop (27) is stable for every
+    isotropic inertia ``B = βI``, ``β ∈ [λ_m, λ_M]``. The normal channel is
+    ``β s³ + k_D s² + (k_P + k'_F k) s + k_I k`` (:func:`lyapforce.analysis.linear.hurwitz_margin`);
+    its Routh condition ``k_D (k_P + k'_F k) > β k_I k`` is affine in ``k``:
+
+    .. math::
+
+        k\,(β k_I - k'_F k_D) < k_D k_P .
+
+    So the loop is stable at every ``k > 0`` iff ``k'_F k_D >= λ_M k_I`` (gains certified by
+    (41)–(43) always are: they need ``k_I/k'_F < ρ < k_D/λ_M``), and otherwise up to
+    ``k_D k_P / (λ_M k_I - k'_F k_D)`` (worst at ``β = λ_M``; the tangential channels
+    ``β s² + k_D s + k_P`` do not involve ``k``).
+``k_max_sampled``
+    The same for the digital loop at the controller's period T with the sensor's filter and
+    delay (:func:`lyapforce.analysis.sampled.sampled_verdict`, the exact ZOH discretisation), by
+    a geometric scan of ratio 2^(1/16) and bisection on ``k`` of the largest spectral radius
+    over a grid of ``β``. The loop is unstable in bands (the contact resonance aliases past
+    the Nyquist frequency, stable stretches between), so this is the *first* loss on the
+    scan; the narrow band just below ``β(π/T)²`` is checked explicitly, and a band narrower
+    than the ratio elsewhere can be missed.
+``approach_speed_max``
+    The largest speed of the position set point towards the surface for which, after the
+    impact, the arm never loses contact and the normal force never exceeds
+    ``design.max_force``, worst case over ``k ∈ [k_min, k_max]`` and ``β ∈ [λ_m, λ_M]`` (a
+    3 × 3 grid), for the problem's integral variant. It is computed from the *exact response
+    of the linearised normal loop*: the point mass ``β`` along ``n`` (gravity compensated,
+    ``B = βI`` frozen), driven by the digital law at T (exact ZOH, sensor filter and delay,
+    the variant's integral, the speed-limited set point), from rest at
+    ``simulation.start_offset`` in free space, through the exact impact instant (the free
+    flight within a sample is a parabola), with the integral accumulated in free space, then
+    on the linear spring ``f = k y``. Peak force and contact are read at the samples; a loss
+    of contact is the first sample with penetration < 0. It is confirmed by nonlinear
+    simulations (:func:`lyapforce.simulation.simulate.simulate`, point model of mass ``β``, unilateral
+    contact, RK4) just below and just above the value.
+
+Scope: everything here is for a frozen, isotropic ``B = βI`` and a frozen ``k`` (the
+linearised loop), not a certificate for the arm's inertia set (see :mod:`lyapforce.analysis.polytopic`).
+In contact every integral variant is the law (16): the steady state (12)–(13) and the paper's
+theorem are unchanged; the variants differ in free space only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from lyapforce.analysis.closedloop import inertia_range, stiffness_range
+from lyapforce.analysis.stiffness import (
+    STIFFNESS_RANGE,
+    SampledStiffnessLimit,
+    k_max_continuous,
+    k_max_sampled,
+)
+from lyapforce.errors import SpecError
+from lyapforce.simulation.approach import (
+    SPEED_RANGE,
+    ApproachCheck,
+    ApproachLimit,
+    ImpactMap,
+    _approach_loop,
+    approach_speed_max,
+    confirm_approach,
+    impact_map,
+)
+from lyapforce.spec import ControllerSpec, Gains, Problem, SensorSpec, to_dict
+from lyapforce.status import EnvelopeStatus
+
+__all__ = [
+    "envelope_scope",
+    "Envelope",
+    "envelope",
+]
+
+
+# --------------------------------------------------------------------------- the envelope
+@dataclass(frozen=True, eq=False)
+class Envelope:
+    """The envelope of one gain set and loop (module docstring).
+
+    Attributes
+    ----------
+    gains : Gains
+        The gains analysed.
+    lambda_min, lambda_max : float
+        Inertia bounds, kg.
+    stiffness_range : (float, float)
+        The problem's ``[k_min, k_max]``, N/m.
+    sample_period : float
+        T, s (0: continuous).
+    sensor : SensorSpec
+        Filter and delay of the loop.
+    controller : ControllerSpec
+        Integral variant and approach-speed limit.
+    k_max_continuous : float or None
+        N/m; None: stable at every k > 0.
+    k_max_sampled : SampledStiffnessLimit
+        The digital loop's limit.
+    approach : ApproachLimit
+        The approach-speed limit.
+    checks : tuple of ApproachCheck
+        Nonlinear simulations below and above the approach limit.
+    impact : ImpactMap or None
+        The figure's data.
+    integral_at_equilibrium : float
+        Largest ``|I_∞| = k_P |n^T(x_∞ - x_d)| / k_I`` over ``[k_min, k_max]``, N s: a clamp
+        below it stops the loop short of (12)–(13).
+    notes : tuple of str
+        Scope and anything amiss.
+    requirement : EnvelopeRequirement or None
+        Whether the gains meet ``design.max_force`` / ``design.approach_speed`` (from the
+        design, when the problem sets them).
+    """
+
+    gains: Gains
+    lambda_min: float
+    lambda_max: float
+    stiffness_range: tuple[float, float]
+    sample_period: float
+    sensor: SensorSpec
+    controller: ControllerSpec
+    k_max_continuous: float | None
+    k_max_sampled: SampledStiffnessLimit
+    approach: ApproachLimit
+    checks: tuple[ApproachCheck, ...]
+    impact: ImpactMap | None
+    integral_at_equilibrium: float
+    notes: tuple[str, ...] = field(default_factory=tuple)
+    requirement: Any = None
+
+    def summary(self) -> str:
+        """One line: "stable on surfaces up to … N/m at T = … ms with a … Hz filter; …"."""
+        ks = self.k_max_sampled
+        if self.sample_period <= 0:
+            kc = self.k_max_continuous
+            stab = ("stable on surfaces of every stiffness (continuous time)" if kc is None
+                    else f"stable on surfaces up to {kc:.3g} N/m (continuous time)")
+        elif ks.status is EnvelopeStatus.UNSTABLE:
+            stab = f"unstable on every surface at T = {self.sample_period * 1e3:g} ms"
+        else:
+            top = (f"up to {ks.k_max:.3g} N/m" if ks.k_max is not None
+                   else f"beyond {STIFFNESS_RANGE[1]:.0e} N/m")
+            stab = f"stable on surfaces {top} at T = {self.sample_period * 1e3:g} ms"
+            s = self.sensor
+            filt = (f"with a {s.cutoff_hz:g} Hz filter" if s.cutoff_hz is not None
+                    else "with no force filter")
+            if s.delay_samples:
+                filt += f" and a {s.delay_samples}-sample delay"
+            stab += " " + filt
+        a = self.approach
+        if a.unstable_loop is not None:
+            app = f"no approach: {a.failure}"
+        elif a.status is EnvelopeStatus.FAILS_SLOWEST:
+            app = (f"no bounce-free approach down to {SPEED_RANGE[0]:g} m/s "
+                   f"({a.integral} integral: {a.failure})")
+        elif a.status is EnvelopeStatus.ABOVE_RANGE:
+            app = (f"bounce-free approach at every set-point speed up to {a.speed_max:.3g} m/s "
+                   f"scanned{self._impact_text()}")
+        else:
+            app = f"bounce-free approach up to {a.speed_max:.3g} m/s{self._impact_text()}"
+        return f"{stab}; {app}"
+
+    def _impact_text(self) -> str:
+        a = self.approach
+        vi = "" if a.impact_speed is None else f", impact at {a.impact_speed:.3g} m/s"
+        return f" (set point from {a.start_offset * 1e3:.3g} mm off the surface{vi})"
+
+    def approach_scope(self) -> str:
+        """What ``approach_speed_max`` is: the set-point speed from the start offset."""
+        a = self.approach
+        vi = ("" if a.impact_speed is None else
+              f"; at that speed the arm hits the surface at up to {a.impact_speed:.4g} m/s")
+        return (f"speed of the position set point moving into the surface from rest "
+                f"{a.start_offset * 1e3:.4g} mm off it (simulation.start_offset), not the impact "
+                f"speed{vi}; worst case over k in [k_min, k_max] and β in [λ_m, λ_M], "
+                f"{a.integral} integral")
+
+    def k_max_sampled_scope(self) -> str:
+        """What loop ``k_max_sampled`` covers: ZOH at T, the force filter and delay given."""
+        if self.sample_period <= 0:
+            return "continuous-time controller: no digital loop"
+        s = self.sensor
+        filt = ("no force filter" if s.cutoff_hz is None else
+                f"a {s.cutoff_hz:g} Hz force filter of order {s.filter_order}"
+                + (f" (damping {s.damping:g})" if s.filter_order == 2 else ""))
+        dly = (f"a {s.delay_samples}-sample transport delay on the force signal"
+               if s.delay_samples else "no transport delay on the force signal")
+        return (f"the digital loop with zero-order hold at T = {self.sample_period * 1e3:g} ms, "
+                f"{filt} and {dly}; no computation/command delay (the command acts at the "
+                f"sample it is computed from); isotropic β in [λ_m, λ_M]")
+
+    @property
+    def scope(self) -> Any:
+        """What the envelope covers (:func:`envelope_scope` at its sample period)."""
+        return envelope_scope(self.sample_period)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form: the three numbers first, then the details (``scope``: the one scope
+        object of every ``--json`` and ``report.json``)."""
+        return {
+            "k_max_continuous": self.k_max_continuous,
+            "k_max_sampled": self.k_max_sampled.k_max,
+            "approach_speed_max": self.approach.speed_max,
+            "summary": self.summary(),
+            "scope": self.scope.document(),
+            "gains": to_dict(self.gains),
+            "lambda_min": self.lambda_min,
+            "lambda_max": self.lambda_max,
+            "stiffness_range": list(self.stiffness_range),
+            "sample_period": self.sample_period,
+            "sensor": to_dict(self.sensor),
+            "controller": to_dict(self.controller),
+            "k_max_sampled_detail": {**to_dict(self.k_max_sampled),
+                                     "status": self.k_max_sampled.status.value,
+                                     "scope": self.k_max_sampled_scope()},
+            "approach": {**to_dict(self.approach), "status": self.approach.status.value,
+                         "scope": self.approach_scope(),
+                         "method": "exact response of the linearised normal loop (point mass "
+                         "β along n, digital law at T, exact ZOH, sensor filter and delay) from "
+                         "rest in free space through the impact, with the integral "
+                         "accumulated in free space"},
+            "checks": [to_dict(c) for c in self.checks],
+            "integral_at_equilibrium": self.integral_at_equilibrium,
+            "impact_map": None if self.impact is None else self.impact.to_dict(),
+            "notes": list(self.notes),
+            "requirement": None if self.requirement is None else {
+                "met": self.requirement.met, "max_force": self.requirement.max_force,
+                "approach_speed": self.requirement.approach_speed,
+                "tries": self.requirement.tries,
+                "changed_limits": list(self.requirement.changed_limits)},
+        }
+
+
+def envelope(
+    problem: Problem,
+    gains: Gains | dict[str, float] | None = None,
+    *,
+    design: Any = None,
+    confirm: bool = True,
+    figure: bool = True,
+) -> Envelope:
+    """The envelope of a problem's gains (given, ``[gains]`` or tuned: the one workflow).
+
+    Parameters
+    ----------
+    problem : Problem
+        Bounds (or robot and workspace), stiffness range, task, T, ``[sensor]``,
+        ``[controller]`` and ``design.max_force``.
+    gains : Gains or mapping, optional
+        Gains (or some of them) instead of the problem's; see
+        :func:`lyapforce.gains.workflow.design`.
+    design : Design, optional
+        A design already made for this problem (its bounds and gains are used).
+    confirm : bool
+        Run the nonlinear simulations either side of the approach limit.
+    figure : bool
+        Compute the peak-force map of the figure.
+
+    Returns
+    -------
+    Envelope
+    """
+    from lyapforce.gains.workflow import design as make_design
+
+    d = design if design is not None else make_design(problem, gains)
+    g = d.gains
+    pb = d.plant
+    lam_min, lam_max, assumed = inertia_range(pb)
+    krange = tuple(stiffness_range(problem.environment))
+    T = float(problem.simulation.sample_period)
+    sensor = problem.sensor
+    cs = problem.controller
+    notes = ["Scope: the linearised loop with frozen isotropic B = βI, β in [λ_m, λ_M], and "
+             "frozen k; not a certificate for the arm's inertia set."]
+    if assumed:
+        notes.append("λ_m was not given: a fraction of λ_M stands in for it.")
+    notes.append("Controller: " + cs.free_space_note(float(problem.task.force)))
+    kc = k_max_continuous(g, pb)
+    ks = k_max_sampled(g, pb, T, sensor=sensor)
+    run = _approach_loop(problem)
+    if T <= 0:
+        notes.append(f"continuous-time controller: the approach is analysed with a "
+                     f"{run['T'] * 1e3:g} ms digital loop standing in for it, and not confirmed by "
+                     "nonlinear simulation.")
+    if run["start_offset"] <= 0:
+        raise SpecError("simulation.start_offset", "the envelope's approach starts off the "
+                        "surface: give a start offset > 0 m.")
+    approach = approach_speed_max(g, pb, krange, **run, max_force=problem.design.max_force)
+    if problem.design.max_force is None:
+        notes.append("design.max_force is not set: only a loss of contact limits the approach.")
+    f_dn, depth = run["f_dn"], run["setpoint_depth"]
+    i_eq = max(abs(g.kp * (f_dn / k - depth) / g.ki) for k in krange)
+    if cs.integral == "clamped" and cs.integral_limit is not None and cs.integral_limit <= i_eq:
+        notes.append(
+            f"controller.integral_limit = {cs.integral_limit:g} N s is below the integral the "
+            f"equilibrium (12)-(13) needs ({i_eq:.4g} N s): the clamp stops the loop short of f_d."
+        )
+    if ks.status is EnvelopeStatus.BOUNDED and ks.k_max is not None and ks.k_max < krange[1]:
+        notes.append(f"the digital loop is unstable on the stiffest surfaces of the problem "
+                     f"(k_max = {krange[1]:g} N/m > {ks.k_max:.4g} N/m).")
+    checks = confirm_approach(problem, g, approach) if confirm and T > 0 else ()
+    if checks and not all(c.agrees for c in checks):
+        notes.append("a nonlinear simulation disagrees with the linearised approach limit "
+                     "(see checks).")
+    imap = None
+    if figure:
+        imap = impact_map(g, lam_max, **{**run, "settle": min(run["settle"], 2.0)},
+                          k_stable=ks.k_max)
+    return Envelope(g, lam_min, lam_max, krange, T, sensor, cs, kc, ks, approach, checks, imap,
+                    float(i_eq), tuple(notes), getattr(d, "envelope_requirement", None))
+
+
+
+
+def envelope_scope(sample_period: float) -> Any:
+    """What an envelope at controller period ``sample_period`` covers.
+
+    :data:`lyapforce.status.ENVELOPE_ISOTROPIC` (the linearised loop, frozen isotropic
+    B = βI over [λ_m, λ_M] and frozen k), in continuous time when ``sample_period`` is 0.
+
+    Parameters
+    ----------
+    sample_period : float
+        T, s (0: continuous time).
+
+    Returns
+    -------
+    Scope
+    """
+    import dataclasses
+
+    from lyapforce.status import ENVELOPE_ISOTROPIC, TimeModel
+
+    if sample_period > 0:
+        return ENVELOPE_ISOTROPIC
+    return dataclasses.replace(ENVELOPE_ISOTROPIC, time=TimeModel.CONTINUOUS)
+

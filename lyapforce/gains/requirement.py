@@ -1,0 +1,186 @@
+"""The envelope requirement rule: ``design.max_force`` and ``design.approach_speed``.
+
+Tuned gains must approach the surface within these (:func:`meet_requirement`, an
+accept/reject test with narrowed k_D/k_I limits); given gains are checked
+(:func:`check_requirement`). :func:`lyapforce.gains.workflow.design` applies the rule.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+from lyapforce.analysis.closedloop import stiffness_range
+from lyapforce.simulation.approach import (
+    SPEED_RANGE,
+    ApproachLimit,
+    _approach_loop,
+    approach_speed_max,
+)
+from lyapforce.spec import Gains, PlantBounds, Problem
+from lyapforce.status import EnvelopeStatus
+
+__all__ = [
+    "EnvelopeRequirement",
+    "requirement_speed",
+    "check_requirement",
+    "meet_requirement",
+]
+
+
+# --------------------------------------------------------------------------- design requirement
+@dataclass(frozen=True)
+class EnvelopeRequirement:
+    """Whether a design meets ``design.max_force`` / ``design.approach_speed``.
+
+    Attributes
+    ----------
+    met : bool
+        Every set-point speed up to the required one approaches without a loss of contact and
+        with peak force <= ``max_force`` (worst case over the grid of :func:`approach_speed_max`).
+    max_force : float or None
+        N.
+    approach_speed : float or None
+        Required set-point speed, m/s (``design.approach_speed``, else
+        ``controller.approach_speed_limit``; None: any bounce-free speed will do).
+    approach : ApproachLimit
+        The approach analysis of the design's gains.
+    tries : int
+        Designs evaluated (1: the first design met it).
+    changed_limits : tuple of str
+        The gain limits narrowed to meet it (e.g. ``"limits.kd.min = 250"``).
+    """
+
+    met: bool
+    max_force: float | None
+    approach_speed: float | None
+    approach: ApproachLimit
+    tries: int
+    changed_limits: tuple[str, ...] = ()
+
+
+def requirement_speed(problem: Problem) -> float | None:
+    """The approach speed a problem requires: ``design.approach_speed`` or the set-point limit.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+
+    Returns
+    -------
+    float or None
+        m/s.
+    """
+    v = problem.design.approach_speed
+    return v if v is not None else problem.controller.approach_speed_limit
+
+
+def _approach_of(problem: Problem, gains: Gains, plant: PlantBounds) -> ApproachLimit:
+    v_req = requirement_speed(problem)
+    hi = SPEED_RANGE[1] if v_req is None else max(v_req, SPEED_RANGE[0] * 1.01)
+    return approach_speed_max(
+        gains, plant, tuple(stiffness_range(problem.environment)), **_approach_loop(problem),
+        max_force=problem.design.max_force, speeds=(min(SPEED_RANGE[0], hi / 1.01), hi),
+        n_scan=8, n_refine=4, rounds=1,
+    )
+
+
+def _meets(a: ApproachLimit, v_req: float | None) -> bool:
+    if a.speed_max is None:
+        return False
+    return v_req is None or a.status is EnvelopeStatus.ABOVE_RANGE or a.speed_max >= v_req
+
+
+def check_requirement(problem: Problem, gains: Gains, plant: PlantBounds) -> EnvelopeRequirement:
+    """:class:`EnvelopeRequirement` of given gains (nothing is re-designed).
+
+    Parameters
+    ----------
+    problem : Problem
+        Its ``design.max_force``, ``design.approach_speed``, sensor, controller, T.
+    gains : Gains
+        The gains.
+    plant : PlantBounds
+        λ_m, λ_M, kg.
+
+    Returns
+    -------
+    EnvelopeRequirement
+    """
+    a = _approach_of(problem, gains, plant)
+    v = requirement_speed(problem)
+    return EnvelopeRequirement(_meets(a, v), problem.design.max_force, v, a, 1)
+
+
+def meet_requirement(first: Any, redesign: Any) -> tuple[Any, EnvelopeRequirement]:
+    """Tuned gains meeting ``design.max_force`` / ``design.approach_speed``, or which limit blocks.
+
+    The approach is not convex in the gains, so it is an accept/reject test on tune's designs
+    (as the sample period is): when the first design fails it, the design is repeated with
+    more damping (``limits.kd.min`` raised to a half, then all, of ``limits.kd.max``: damping
+    stops the bounce) and less integral action (``limits.ki.max`` scaled by 0.3 and 0.1: less
+    wind-up in free space), and the first design that meets it is returned.
+
+    Parameters
+    ----------
+    first : Design
+        The workflow's design for the problem (tuned).
+    redesign : callable
+        ``redesign(limits) -> Design``: the workflow's design with other gain limits.
+
+    Returns
+    -------
+    (Design, EnvelopeRequirement)
+
+    Raises
+    ------
+    InfeasibleError
+        When no candidate meets it, naming ``design.max_force``, ``design.approach_speed`` and
+        the gain limits that would have to move.
+    """
+    from lyapforce.errors import InfeasibleError
+    from lyapforce.spec import Range
+
+    problem = first.problem
+    v_req = requirement_speed(problem)
+    req = check_requirement(problem, first.gains, first.plant)
+    if req.met:
+        return first, req
+    lim = problem.limits
+    best = (req.approach.speed_max or 0.0, first, req)
+    tries = 1
+    for kd_frac in (0.5, 1.0):
+        for ki_scale in (1.0, 0.3, 0.1):
+            kd_lo = max(lim.kd.lo, kd_frac * lim.kd.hi)
+            ki_hi = max(lim.ki.lo, ki_scale * lim.ki.hi)
+            limits = replace(lim, kd=Range(kd_lo, lim.kd.hi, "limits.kd"),
+                             ki=Range(lim.ki.lo, ki_hi, "limits.ki"))
+            try:
+                d = redesign(limits)
+            except InfeasibleError:
+                continue
+            tries += 1
+            r = check_requirement(problem, d.gains, d.plant)
+            changed = (f"limits.kd.min = {kd_lo:g}",) + (
+                (f"limits.ki.max = {ki_hi:g}",) if ki_hi < lim.ki.hi else ())
+            r = replace(r, tries=tries, changed_limits=changed)
+            if r.met:
+                return d, r
+            if (r.approach.speed_max or 0.0) > best[0]:
+                best = (r.approach.speed_max or 0.0, d, r)
+    a = best[2].approach
+    got = ("no bounce-free approach at all" if a.speed_max is None
+           else f"at most {a.speed_max:.3g} m/s")
+    want = "a bounce-free approach" if v_req is None else f"an approach at {v_req:g} m/s"
+    mf = problem.design.max_force
+    raise InfeasibleError(
+        f"no certified gains within the limits give {want}"
+        + (f" with a peak force <= design.max_force = {mf:g} N" if mf is not None else "")
+        + f" ({problem.controller.integral} integral; best found: {got}; above it: "
+        f"{a.failure}).",
+        blocking=("design.max_force", "design.approach_speed", "limits.kd.max", "limits.ki.min",
+                  "controller.integral"),
+        suggestion="Lower design.approach_speed, raise design.max_force, raise limits.kd.max, "
+        "or use controller.integral = 'in_contact' or 'clamped' (no wind-up in free space).",
+    )

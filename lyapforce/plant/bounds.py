@@ -1,0 +1,822 @@
+r"""Plant bounds λ_m, λ_M, Φ of an arm over a workspace box, eqs. (28) and (37).
+
+The stability conditions (41)-(43) need three facts about the plant over the region
+where the task happens:
+
+.. math::
+
+    \lambda_m I \le B(x) \le \lambda_M I                              \quad (37) \\
+    \Big\| \sum_{i=1}^3 e_i \frac{\partial B}{\partial x_i}(x) \Big\| \le \Phi
+        \quad\text{for } x \in \mathcal{W},\ \|e\| \le e_{max}          \quad (28)
+
+(spectral norm). For fixed ``x`` the map ``e ↦ Σ e_i D_i`` is linear, so the maximum over
+the ball is ``e_max · φ(x)`` with ``φ(x) = max_{‖e‖=1} ‖Σ e_i D_i(x)‖``, ``D_i = ∂B/∂x_i``.
+Since the ``D_i`` are symmetric, ``φ(x) = max_{‖e‖=‖v‖=1} |v^T (Σ e_i D_i) v|
+= max_{‖v‖=1} ‖(v^T D_i v)_i‖``.
+
+:func:`compute_bounds` samples the box (its corners, face and edge midpoints, centre and
+a scrambled Sobol sequence), solves the inverse kinematics on an IK branch at each point, evaluates ``B`` and the exact ``∂B/∂x`` (:meth:`lyapforce.plant.robots.Robot.dB_dx`),
+searches unit directions ``e`` (a Fibonacci half-sphere, then an alternating
+``e ← w(v)/‖w(v)‖``, ``v ← top eigenvector`` ascent), and refines each extreme with a
+bounded local optimiser (``scipy.optimize.minimize``, L-BFGS-B). The result is a *sampled
+estimate*, not a guaranteed bound: nothing certifies that no sharper extreme hides between
+samples. ``safety_factor`` inflates λ_M and Φ and deflates λ_m to cover that risk.
+
+The bounds hold on one IK branch (shoulder × elbow, defined geometrically in
+:mod:`lyapforce.plant.robots`): ``B(x)`` differs between the poses that place the operational point
+at ``x``. With ``workspace.branch = "worst"`` (the default) every branch of the arm is
+bounded over the box, branches that do not reach every point of it within the joint limits
+are left out (the arm cannot work on them there without crossing a singularity), and the
+result is the worst case over the rest: the smallest λ_m and σ_min(J), the largest λ_M and
+Φ, each with the branch it comes from (:attr:`Extremum.branch`, :attr:`BoundsResult.branches`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from lyapforce import tolerances as tol
+from lyapforce.errors import (
+    RobotModelError,
+    SingularWorkspaceError,
+    SpecError,
+    UnreachableWorkspaceError,
+)
+from lyapforce.plant.robots import SINGLE_BRANCH, WORST_BRANCH, PointRobot, Robot, load_robot
+from lyapforce.runtime import cache as _cache
+from lyapforce.runtime.forkmap import fork_map, fork_workers
+from lyapforce.runtime.numfmt import fmt_vec
+from lyapforce.runtime.progress import SILENT, progress_bar
+from lyapforce.spec import PlantBounds, Problem, RobotSpec, Workspace, to_dict
+from lyapforce.status import BoundsKind
+
+__all__ = [
+    "Extremum",
+    "BranchBounds",
+    "BoundsResult",
+    "compute_bounds",
+    "plant_bounds_for",
+    "simulation_branch",
+    "phi_unit",
+    "DEFAULT_SAMPLES",
+    "DEFAULT_DIRECTIONS",
+    "SAMPLED",
+    "GUARANTEED",
+    "USER",
+]
+
+Vec3 = tuple[float, float, float]
+
+#: Number of Sobol points added to the structured points of the box (corners, centre...).
+DEFAULT_SAMPLES = 512
+#: Unit directions sampled on the half-sphere for φ(x) before the ascent.
+DEFAULT_DIRECTIONS = 48
+#: ``kind`` of a bound found by sampling and local refinement.
+SAMPLED = BoundsKind.SAMPLED
+#: ``kind`` of a bound that is proved (closed form).
+GUARANTEED = BoundsKind.GUARANTEED
+#: ``kind`` of raw bounds given in the problem file (the one name for them: ``"given"``).
+USER = BoundsKind.GIVEN
+
+_ASCENT_ITERS = 30
+_REFINE_STARTS = 3
+
+
+@dataclass(frozen=True)
+class Extremum:
+    """Where an extreme value occurs.
+
+    Attributes
+    ----------
+    value : float
+        The raw value there (before any safety factor): kg for λ, kg for Φ (already times
+        e_max), m/rad for σ_min(J).
+    x : (3,) tuple
+        Operational point in the base frame, m.
+    q : (3,) tuple
+        Joint configuration, rad (or m).
+    direction : (3,) tuple, optional
+        For Φ: the unit error direction ``e/‖e‖`` attaining it.
+    branch : str, optional
+        The IK branch ``q`` lies on (:meth:`lyapforce.plant.robots.Robot.branch_of`).
+    """
+
+    value: float
+    x: Vec3
+    q: Vec3
+    direction: Vec3 | None = None
+    branch: str | None = None
+
+
+@dataclass(frozen=True)
+class BranchBounds:
+    """λ_m, λ_M, Φ and σ_min(J) over the box on one IK branch.
+
+    Attributes
+    ----------
+    name : str
+        The branch (``"left_up"`` ...; :mod:`lyapforce.plant.robots`).
+    lambda_min, lambda_max : float
+        λ_m (divided by the safety factor) and λ_M (multiplied by it), kg.
+    phi : float
+        Φ (multiplied by the safety factor), kg.
+    sigma_min_J : float
+        Smallest σ_min(J) on the branch over the box, m/rad.
+    lambda_min_at, lambda_max_at, phi_at, sigma_min_J_at : Extremum
+        Where each extreme occurs on this branch (raw values).
+    evaluations : int
+        Point evaluations spent on this branch, refinement included.
+    """
+
+    name: str
+    lambda_min: float
+    lambda_max: float
+    phi: float
+    sigma_min_J: float
+    lambda_min_at: Extremum
+    lambda_max_at: Extremum
+    phi_at: Extremum
+    sigma_min_J_at: Extremum
+    evaluations: int = 0
+
+
+@dataclass(frozen=True)
+class BoundsResult:
+    """λ_m, λ_M and Φ of (28), (37) over a workspace, with where they occur.
+
+    Attributes
+    ----------
+    lambda_min, lambda_max : float or None
+        λ_m (divided by the safety factor) and λ_M (multiplied by it), kg.
+    phi : float
+        Φ (multiplied by the safety factor), kg.
+    sigma_min_J : float or None
+        Smallest σ_min(J) found over the workspace, m/rad.
+    lambda_min_at, lambda_max_at, phi_at, sigma_min_J_at : Extremum or None
+        Locations (x, q) of each extreme, with raw values and the IK branch they lie on.
+    kind : BoundsKind
+        ``"sampled estimate"``, ``"guaranteed"`` or ``"given"`` (:class:`~lyapforce.status.BoundsKind`).
+    samples : int
+        Workspace points evaluated (structured + Sobol; refinement evaluations excluded).
+    evaluations : int
+        All point evaluations, refinement included.
+    safety_factor : float
+        The factor applied (>= 1).
+    robot : str
+        Model name.
+    workspace : Workspace or None
+        The box, e_max and IK branch (``"worst"``: every reachable branch).
+    refined : bool
+        Whether local refinement ran.
+    branches : tuple of BranchBounds
+        One entry per branch bounded; the top-level values are the worst case over them.
+    unreachable_branches : tuple of str
+        Branches of the arm left out of ``"worst"`` because they do not reach the whole box.
+    notes : tuple of str
+        What the numbers rest on.
+    """
+
+    lambda_min: float | None
+    lambda_max: float
+    phi: float
+    sigma_min_J: float | None
+    kind: BoundsKind
+    robot: str
+    workspace: Workspace | None
+    safety_factor: float = 1.0
+    samples: int = 0
+    evaluations: int = 0
+    refined: bool = False
+    lambda_min_at: Extremum | None = None
+    lambda_max_at: Extremum | None = None
+    phi_at: Extremum | None = None
+    sigma_min_J_at: Extremum | None = None
+    branches: tuple[BranchBounds, ...] = ()
+    unreachable_branches: tuple[str, ...] = ()
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+    def to_plant_bounds(self) -> PlantBounds:
+        """The bounds as a :class:`~lyapforce.spec.PlantBounds` (source: kind and robot)."""
+        source = self.kind if self.kind == USER else f"{self.kind} ({self.robot})"
+        return PlantBounds(
+            lambda_max=self.lambda_max, phi=self.phi, lambda_min=self.lambda_min, source=source
+        )
+
+    def summary(self) -> str:
+        """A few human-readable lines."""
+        lines = [f"bounds for {self.robot} ({self.kind}, safety factor {self.safety_factor:g})"]
+        if self.lambda_min is not None:
+            lines.append(f"  λ_m      = {self.lambda_min:.6g} kg" + _at(self.lambda_min_at))
+        lines.append(f"  λ_M      = {self.lambda_max:.6g} kg" + _at(self.lambda_max_at))
+        lines.append(f"  Φ        = {self.phi:.6g} kg" + _at(self.phi_at))
+        if self.sigma_min_J is not None:
+            lines.append(f"  σ_min(J) = {self.sigma_min_J:.4g} m/rad" + _at(self.sigma_min_J_at))
+        if self.workspace is not None:
+            w = self.workspace
+            lines.append(
+                f"  workspace = {list(w.lower)} .. {list(w.upper)} m, e_max = {w.e_max:g} m, "
+                f"branch {w.branch}; {self.samples} samples, {self.evaluations} evaluations"
+            )
+        if len(self.branches) > 1 or self.unreachable_branches:
+            lines.append("  per branch:   λ_m (kg)     λ_M (kg)     Φ (kg)       σ_min(J)")
+            for b in self.branches:
+                lines.append(
+                    f"    {b.name:<11} {b.lambda_min:<12.6g} {b.lambda_max:<12.6g} {b.phi:<12.6g} "
+                    f"{b.sigma_min_J:.4g}"
+                )
+            for name in self.unreachable_branches:
+                lines.append(f"    {name:<11} not reachable over the whole box (left out)")
+        lines.extend(f"  note: {n}" for n in self.notes)
+        return "\n".join(lines)
+
+
+def _at(e: Extremum | None) -> str:
+    if e is None:
+        return ""
+    where = "" if e.branch is None or e.branch == SINGLE_BRANCH else f", branch {e.branch}"
+    return f"   at x = {_fmt(e.x)} m, q = {_fmt(e.q)}{where}"
+
+
+def _fmt(v: Vec3) -> str:
+    # the one vector formatter: a coordinate that is 0 up to rounding (5.967e-16 m beside
+    # 0.3 m, format.ZERO_RTOL of the largest) prints as 0
+    return fmt_vec(v, 4, plain=True)
+
+
+# --------------------------------------------------------------------------- φ(x)
+def _half_sphere(n: int) -> np.ndarray:
+    """``n`` nearly uniform unit vectors on the half-sphere z >= 0 (Fibonacci lattice)."""
+    i = np.arange(n) + 0.5
+    z = 1.0 - i / n  # (0, 1]
+    r = np.sqrt(np.clip(1.0 - z * z, 0.0, None))
+    t = math.pi * (3.0 - math.sqrt(5.0)) * i
+    return np.stack([r * np.cos(t), r * np.sin(t), z], axis=1)
+
+
+def phi_unit(D: np.ndarray, *, directions: int = DEFAULT_DIRECTIONS) -> tuple[np.ndarray, np.ndarray]:
+    """``φ = max_{‖e‖=1} ‖Σ e_i D_i‖`` (spectral norm) for a stack of derivative tensors.
+
+    Parameters
+    ----------
+    D : (n, 3, 3, 3) or (3, 3, 3) array
+        ``D[p, i] = ∂B/∂x_i`` at point p (symmetric 3×3 each).
+    directions : int
+        Unit directions sampled before the ascent.
+
+    Returns
+    -------
+    phi : (n,) ndarray
+        The maxima, kg/m.
+    e : (n, 3) ndarray
+        Maximising unit directions.
+    """
+    D = np.asarray(D, dtype=float)
+    single = D.ndim == 3
+    if single:
+        D = D[None]
+    dirs = _half_sphere(directions)
+    M = np.einsum("di,nijk->ndjk", dirs, D)
+    vals = np.abs(np.linalg.eigvalsh(M))
+    best = np.argmax(vals.max(axis=2), axis=1)
+    e = dirs[best]
+    # Alternating ascent: v ← top |eigen|vector of Σ e_i D_i, e ← w/‖w‖ with w_i = vᵀ D_i v.
+    # Each half-step cannot decrease ‖w(v)‖ = max over e of |vᵀ(Σ e_i D_i)v|.
+    phi = np.zeros(len(D))
+    for _ in range(_ASCENT_ITERS):
+        lam, vec = np.linalg.eigh(np.einsum("ni,nijk->njk", e, D))
+        k = np.argmax(np.abs(lam), axis=1)
+        v = vec[np.arange(len(D)), :, k]
+        w = np.einsum("nj,nijk,nk->ni", v, D, v)
+        nw = np.linalg.norm(w, axis=1)
+        done = nw <= phi * (1.0 + 1e-13)
+        phi = np.maximum(phi, nw)
+        safe = nw > 0
+        e = np.where(safe[:, None], w / np.where(safe, nw, 1.0)[:, None], e)
+        if np.all(done):
+            break
+    # A final exact evaluation at the returned direction (the spectral norm itself).
+    phi = np.abs(np.linalg.eigvalsh(np.einsum("ni,nijk->njk", e, D))).max(axis=1)
+    if single:
+        return phi[:1], e[:1]
+    return phi, e
+
+
+# --------------------------------------------------------------------------- evaluation
+class _Point(NamedTuple):
+    """What the search needs at one workspace point."""
+
+    q: np.ndarray  # joint configuration
+    B: np.ndarray  # operational inertia (3a)
+    dB: np.ndarray  # [i] = ∂B/∂x_i
+    sigma: float  # σ_min(J)
+    u: np.ndarray  # left singular vector of σ_min
+    v: np.ndarray  # right singular vector of σ_min
+    dJx: np.ndarray  # [i] = ∂J/∂x_i
+
+
+class _Evaluator:
+    """Inverse kinematics + B, ∂B/∂x at points of the box, counting evaluations."""
+
+    def __init__(self, robot: Robot, workspace: Workspace, branch: str) -> None:
+        self.robot = robot
+        self.ws = workspace
+        self.branch = branch
+        self.count = 0
+
+    def ik(self, x: np.ndarray, q_guess: np.ndarray | None) -> np.ndarray:
+        try:
+            return self.robot.ik(x, branch=self.branch, q_guess=q_guess)
+        except RobotModelError:
+            raise UnreachableWorkspaceError(
+                f"workspace point x = {_fmt(tuple(x))} m of the box {_box(self.ws)} is not "
+                f"reachable by {self.robot.name} on the {self.branch!r} branch within its joint "
+                "limits; shrink or move the workspace box, or choose another --branch "
+                f"({', '.join(self.robot.branch_names)}, or {WORST_BRANCH!r} for every branch "
+                "that reaches the box)."
+            ) from None
+
+    def at(self, x: np.ndarray, q_guess: np.ndarray | None) -> _Point:
+        """The quantities at ``x`` (IK seeded with ``q_guess``); refuses singular points."""
+        self.count += 1
+        q = self.ik(x, q_guess)
+        J, _Jinv, B, dB, dJx = self.robot._point_data(q)
+        U, s, Vt = np.linalg.svd(J)
+        if s[-1] < tol.SIGMA_MIN_J_THRESHOLD:
+            raise SingularWorkspaceError(
+                f"{self.robot.name} is near a singularity in the workspace: σ_min(J) = {s[-1]:.4g} m/rad "
+                f"< threshold {tol.SIGMA_MIN_J_THRESHOLD:g} at x = {_fmt(tuple(x))} m, q = {_fmt(tuple(q))} "
+                f"(branch {self.branch}); B(x) grows without bound there. Shrink the box or move it "
+                "away from that point" + (", or name another --branch." if self.ws.branch == WORST_BRANCH else ".")
+            )
+        return _Point(q, B, dB, float(s[-1]), U[:, -1], Vt[-1], dJx)
+
+
+def _box(ws: Workspace) -> str:
+    return f"{list(ws.lower)} .. {list(ws.upper)} m"
+
+
+def _structured_points(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Corners, edge midpoints, face centres and the centre of the box (27 points)."""
+    grid = np.stack(
+        np.meshgrid(*[np.array([lo[i], 0.5 * (lo[i] + hi[i]), hi[i]]) for i in range(3)], indexing="ij"),
+        axis=-1,
+    ).reshape(-1, 3)
+    return grid
+
+
+def _unique_rows(p: np.ndarray) -> np.ndarray:
+    _, idx = np.unique(np.round(p, 12), axis=0, return_index=True)
+    return p[np.sort(idx)]
+
+
+def compute_bounds(
+    robot: Robot,
+    workspace: Workspace,
+    *,
+    samples: int = DEFAULT_SAMPLES,
+    seed: int = 0,
+    refine: bool = True,
+    safety_factor: float = 1.0,
+    show_progress: bool | None = None,
+) -> BoundsResult:
+    """Estimate λ_m, λ_M (37) and Φ (28) of ``robot`` over ``workspace``.
+
+    Parameters
+    ----------
+    robot : Robot
+        The arm (:func:`lyapforce.plant.robots.load_robot`).
+    workspace : Workspace
+        Box in the base frame (m), error radius ``e_max`` (m) and IK branch: one of
+        ``robot.branch_names``, or ``"worst"`` for the worst case over every branch that
+        reaches the whole box (module docstring).
+    samples : int
+        Sobol points added to the 27 structured points of the box (>= 0).
+    seed : int
+        Seed of the scrambled Sobol sequence (results are reproducible).
+    refine : bool
+        Polish each extreme with a bounded local optimiser from the best samples.
+    safety_factor : float
+        >= 1: multiplies λ_M and Φ, divides λ_m.
+    show_progress : bool, optional
+        Progress bar (None: only on a terminal).
+
+    Returns
+    -------
+    BoundsResult
+        ``kind = "sampled estimate"``; ``branches`` holds one entry per branch bounded. For
+        the analytic :class:`~lyapforce.plant.robots.PointRobot` the values are its closed forms
+        (``kind = "guaranteed"``, no σ_min(J): J = I); its ``branches`` entry keeps the
+        search's own values.
+
+    Raises
+    ------
+    UnreachableWorkspaceError
+        If a point of the box is unreachable on the named branch, or (``"worst"``) no branch
+        reaches the whole box; the message names the branch(es) and the box.
+    SingularWorkspaceError
+        If a point of the box on a bounded branch has σ_min(J) below
+        ``tolerances.SIGMA_MIN_J_THRESHOLD`` (the message names the point).
+    RobotModelError
+        If the named branch is not one of ``robot.branch_names``.
+    SpecError
+        For ``samples < 0``, ``safety_factor < 1`` or a workspace that is not a Workspace.
+
+    Notes
+    -----
+    The search is deterministic, so its result is kept in the user's cache folder
+    (:mod:`lyapforce.runtime.cache`) under a key made of the arm model's fingerprint
+    (:meth:`~lyapforce.plant.robots.Robot.fingerprint`), the box, these settings, the library
+    versions and the source of the modules that compute it; a later call with the same
+    key reads it back instead of searching again (the same result, field for field).
+    ``LYAPFORCE_CACHE=off`` turns this off. Errors are never cached.
+    """
+    if not isinstance(workspace, Workspace):
+        raise SpecError("workspace", f"expected a Workspace, got {type(workspace).__name__}.")
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 0:
+        raise SpecError("samples", f"must be an integer >= 0, got {samples!r}.")
+    sf = float(safety_factor)
+    if not math.isfinite(sf) or sf < 1.0:
+        raise SpecError("safety_factor", f"must be a finite number >= 1 (1 means none), got {safety_factor!r}.")
+    key = _cache_key(robot, workspace, samples, seed, refine, sf)
+    if key is not None:
+        hit = _cache.load("bounds", key)
+        if hit is not None:
+            with contextlib.suppress(ValueError):
+                return _cache.from_dict(BoundsResult, hit)
+    result = _compute_bounds(robot, workspace, samples, seed, refine, sf, show_progress)
+    if key is not None:
+        _cache.store("bounds", key, to_dict(result))
+    return result
+
+
+def _cache_key(
+    robot: Robot, workspace: Workspace, samples: int, seed: int, refine: bool, sf: float
+) -> str | None:
+    """The disk-cache key of a search (:mod:`lyapforce.runtime.cache`), or None: not cached."""
+    fp = robot.fingerprint()
+    if fp is None or _cache.cache_dir() is None:
+        return None
+    import scipy
+
+    from lyapforce import __version__
+
+    return _cache.cache_key({
+        "robot": fp,
+        "workspace": to_dict(workspace),
+        "samples": int(samples), "seed": int(seed), "refine": bool(refine), "safety_factor": sf,
+        "versions": [__version__, np.__version__, scipy.__version__, _pinocchio_version()],
+        "source": _cache.source_digest("plant.bounds", "plant.robots", "spec", "status", "tolerances"),
+    })
+
+
+def _pinocchio_version() -> str:
+    import pinocchio
+
+    return str(pinocchio.__version__)
+
+
+def _compute_bounds(
+    robot: Robot, workspace: Workspace, samples: int, seed: int, refine: bool, sf: float,
+    show_progress: bool | None,
+) -> BoundsResult:
+    """:func:`compute_bounds` without the disk cache (arguments validated)."""
+    worst = workspace.branch == WORST_BRANCH
+    if worst:
+        names = robot.branch_names
+    else:
+        robot._check_branch_name(workspace.branch)
+        names = (workspace.branch,)
+    lo = np.asarray(workspace.lower, dtype=float)
+    hi = np.asarray(workspace.upper, dtype=float)
+    pts = _structured_points(lo, hi)
+    if samples > 0:
+        from scipy.stats import qmc  # imported here: scipy.stats costs ~0.3 s at import
+
+        sob = qmc.Sobol(d=3, scramble=True, seed=seed)
+        m = int(math.ceil(math.log2(max(samples, 1))))
+        u = sob.random_base2(m)[:samples]
+        pts = np.vstack([pts, lo + (hi - lo) * u])
+    pts = _unique_rows(pts)
+    n = len(pts)
+    refine_starts = 4 * _REFINE_STARTS if refine else 0
+
+    found: list[BranchBounds] = []
+    missed: list[str] = []
+    evaluations = 0
+    all_names = names
+    if worst and len(names) > 1:
+        # One sweep of the seeds at the centre finds every branch there; a branch missing
+        # at the centre does not reach the whole box (saves a failed search per branch).
+        at_centre = robot.ik_solutions(0.5 * (lo + hi))
+        missed = [b for b in names if b not in at_centre]
+        names = tuple(b for b in names if b in at_centre)
+    side_by_side = fork_workers(len(names)) > 1
+
+    def one(name: str, bar: Any = None) -> tuple[BranchBounds | None, int]:
+        ev = _Evaluator(robot, workspace, name)
+        try:
+            return _bound_branch(ev, pts, lo, hi, refine, sf, SILENT if bar is None else bar), ev.count
+        except UnreachableWorkspaceError:
+            if not worst:
+                raise
+            return None, ev.count
+
+    with progress_bar(len(names) * (n + refine_starts), f"bounds {robot.name}: sampling", show=show_progress) as bar:
+        if side_by_side:
+            # The branches are independent: one forked process each (lyapforce.runtime.forkmap).
+            bar.stage(f"bounds {robot.name}: branches {', '.join(names)} side by side")
+            outcomes = fork_map(one, [(name,) for name in names])
+            bar.advance(len(names) * (n + refine_starts))
+        else:
+            outcomes = []
+            for name in names:
+                bar.stage(f"bounds {robot.name}: branch {name}")
+                outcomes.append(one(name, bar))
+    for name, (bb, count) in zip(names, outcomes, strict=True):
+        if bb is None:
+            missed.append(name)
+        else:
+            found.append(bb)
+        evaluations += count
+    missed = [b for b in all_names if b in missed]
+    if not found:
+        raise UnreachableWorkspaceError(
+            f"no inverse-kinematics branch of {robot.name} ({', '.join(all_names)}) reaches every point "
+            f"of the box {_box(workspace)} within its joint limits; shrink or move the box."
+        )
+    # The worst case over the branches bounded (ties: the first branch in robot.branch_names).
+    b_lm = min(found, key=lambda b: b.lambda_min)
+    b_lM = max(found, key=lambda b: b.lambda_max)
+    b_ph = max(found, key=lambda b: b.phi)
+    b_sg = min(found, key=lambda b: b.sigma_min_J)
+    which = "" if len(found) == 1 else f" on {len(found)} IK branches ({', '.join(b.name for b in found)})"
+    notes = [
+        f"sampled estimate over {n} points of the box{which}"
+        + (" with local refinement of each extreme" if refine else "")
+        + f"; not a guaranteed bound. {SAMPLED.hint}",
+    ]
+    if missed:
+        notes.append(
+            f"branches {', '.join(missed)} do not reach the whole box within the joint limits and "
+            "are left out of the worst case"
+        )
+    result = BoundsResult(
+        lambda_min=b_lm.lambda_min,
+        lambda_max=b_lM.lambda_max,
+        phi=b_ph.phi,
+        sigma_min_J=b_sg.sigma_min_J,
+        kind=SAMPLED,
+        robot=robot.name,
+        workspace=workspace,
+        safety_factor=sf,
+        samples=n,
+        evaluations=evaluations,
+        refined=bool(refine),
+        notes=tuple(notes),
+        lambda_min_at=b_lm.lambda_min_at,
+        lambda_max_at=b_lM.lambda_max_at,
+        phi_at=b_ph.phi_at,
+        sigma_min_J_at=b_sg.sigma_min_J_at,
+        branches=tuple(found),
+        unreachable_branches=tuple(missed),
+    )
+    if isinstance(robot, PointRobot):
+        return _exact_point(result, robot, workspace, sf)
+    return result
+
+
+def _exact_point(result: BoundsResult, robot: PointRobot, workspace: Workspace, sf: float) -> BoundsResult:
+    """The point model's bounds in closed form (:meth:`PointRobot.exact_bounds`): exact, not sampled.
+
+    The search's locations are kept (they attain the closed forms), and so is its own
+    result in ``branches`` (the sampled values, which recover the closed forms); σ_min(J) is
+    left out of the top level, since J = I (q = x) is dimensionless and never singular.
+    """
+    lm, lM, phi = robot.exact_bounds(workspace)
+    return dataclasses.replace(
+        result, lambda_min=lm / sf, lambda_max=lM * sf, phi=phi * sf, sigma_min_J=None,
+        sigma_min_J_at=None, kind=GUARANTEED,
+        notes=("exact closed-form bounds of the analytic point model over the box; J = I "
+               "(q = x), so there is no singularity",),
+    )
+
+
+def _bound_branch(
+    ev: _Evaluator,
+    pts: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    refine: bool,
+    sf: float,
+    bar,  # noqa: ANN001 - progress bar
+) -> BranchBounds:
+    """Sample, then refine, the four extremes on the evaluator's branch."""
+    n = len(pts)
+    center = 0.5 * (lo + hi)
+    Q = np.empty((n, 3))
+    Bs = np.empty((n, 3, 3))
+    Ds = np.empty((n, 3, 3, 3))
+    sig = np.empty(n)
+    q_c = ev.ik(center, None)
+    # Continuation: visit the points outwards from the centre and seed each IK with the
+    # solution at the nearest point already solved, so that Newton stays on the branch.
+    order = np.argsort(np.linalg.norm((pts - center) / np.where(hi > lo, hi - lo, 1.0), axis=1))
+    solved_x = np.empty((n + 1, 3))
+    solved_q = np.empty((n + 1, 3))
+    solved_x[0], solved_q[0] = center, q_c
+    for k, p in enumerate(order, start=1):
+        near = int(np.argmin(np.sum((solved_x[:k] - pts[p]) ** 2, axis=1)))
+        pt = ev.at(pts[p], solved_q[near])
+        Q[p], Bs[p], Ds[p], sig[p] = pt.q, pt.B, pt.dB, pt.sigma
+        solved_x[k], solved_q[k] = pts[p], pt.q
+        if k % 64 == 0:
+            bar.advance(64)
+    bar.advance(n % 64)
+    lam = np.linalg.eigvalsh(Bs)
+    phis, dirs = phi_unit(Ds)
+    lam_min_v, lam_max_v = lam[:, 0], lam[:, -1]
+    best: dict[str, tuple[float, np.ndarray, np.ndarray, np.ndarray | None]] = {}
+    for key, vals, sign in (
+        ("lambda_min", lam_min_v, 1.0),
+        ("lambda_max", lam_max_v, -1.0),
+        ("phi", phis, -1.0),
+        ("sigma", sig, 1.0),
+    ):
+        p = int(np.argmin(sign * vals))
+        best[key] = (float(vals[p]), pts[p].copy(), Q[p].copy(), dirs[p].copy() if key == "phi" else None)
+        if refine:
+            for p0 in np.argsort(sign * vals)[:_REFINE_STARTS]:
+                cand = _refine(ev, key, pts[p0], Q[p0], lo, hi)
+                if cand is not None and sign * cand[0] < sign * best[key][0]:
+                    best[key] = cand
+                bar.advance(1)
+
+    lm, lM, ph, sg = best["lambda_min"], best["lambda_max"], best["phi"], best["sigma"]
+    e_max = ev.ws.e_max
+
+    def ext(b: tuple[float, np.ndarray, np.ndarray, np.ndarray | None], scale: float = 1.0) -> Extremum:
+        d = None if b[3] is None else tuple(float(c) for c in b[3])
+        return Extremum(
+            value=float(b[0] * scale),
+            x=tuple(float(c) for c in b[1]),  # type: ignore[arg-type]
+            q=tuple(float(c) for c in b[2]),  # type: ignore[arg-type]
+            direction=d,  # type: ignore[arg-type]
+            branch=ev.branch,
+        )
+
+    return BranchBounds(
+        name=ev.branch,
+        lambda_min=lm[0] / sf,
+        lambda_max=lM[0] * sf,
+        phi=ph[0] * e_max * sf,
+        sigma_min_J=sg[0],
+        lambda_min_at=ext(lm),
+        lambda_max_at=ext(lM),
+        phi_at=ext(ph, e_max),
+        sigma_min_J_at=ext(sg),
+        evaluations=ev.count,
+    )
+
+
+def _refine(
+    ev: _Evaluator, key: str, x0: np.ndarray, q0: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray | None] | None:
+    """Bounded local search of one extreme from a sample; returns (value, x, q, e) or None."""
+    from scipy.optimize import minimize
+
+    free = hi > lo
+    if not np.any(free):
+        return None
+    span = np.where(free, hi - lo, 1.0)
+    sign = 1.0 if key in ("lambda_min", "sigma") else -1.0
+    state = {"q": q0.copy()}
+
+    def full(z: np.ndarray) -> np.ndarray:
+        x = lo.copy()
+        x[free] = lo[free] + z * span[free]
+        return np.clip(x, lo, hi)
+
+    def fun(z: np.ndarray) -> tuple[float, np.ndarray]:
+        pt = ev.at(full(z), state["q"])
+        state["q"] = pt.q
+        if key == "phi":
+            val = float(phi_unit(pt.dB)[0][0])
+            return sign * val, np.zeros(int(free.sum()))  # gradient by finite differences
+        if key == "sigma":
+            # ∂σ_min/∂x_i = u^T (∂J/∂x_i) v for the smallest singular triple (simple σ).
+            g = np.einsum("a,iab,b->i", pt.u, pt.dJx, pt.v)
+            val = pt.sigma
+        else:
+            w, V = np.linalg.eigh(pt.B)
+            v = V[:, 0] if key == "lambda_min" else V[:, -1]
+            val = float(w[0] if key == "lambda_min" else w[-1])
+            g = np.einsum("a,iab,b->i", v, pt.dB, v)  # ∂λ/∂x_i = vᵀ D_i v (simple eigenvalue)
+        return sign * val, sign * (g[free] * span[free])
+
+    z0 = ((x0 - lo) / span)[free]
+    bounds = [(0.0, 1.0)] * int(free.sum())
+    if key == "phi":
+        res = minimize(lambda z: fun(z)[0], z0, method="L-BFGS-B", bounds=bounds,
+                       options={"maxiter": 40, "eps": 1e-6})
+    else:
+        res = minimize(fun, z0, jac=True, method="L-BFGS-B", bounds=bounds, options={"maxiter": 60})
+    x = full(np.clip(res.x, 0.0, 1.0))
+    pt = ev.at(x, state["q"])
+    if key == "phi":
+        val_arr, e = phi_unit(pt.dB)
+        return float(val_arr[0]), x, pt.q, e[0]
+    if key == "sigma":
+        return pt.sigma, x, pt.q, None
+    w = np.linalg.eigvalsh(pt.B)
+    return float(w[0] if key == "lambda_min" else w[-1]), x, pt.q, None
+
+
+def plant_bounds_for(problem: Problem, *, show_progress: bool | None = None) -> BoundsResult:
+    """The plant bounds a problem calls for.
+
+    Parameters
+    ----------
+    problem : Problem
+        With ``bounds`` given, they are wrapped as they are (``kind = "given"``). Otherwise
+        the robot of ``problem.robot`` (with its payload) is loaded and bounded over
+        ``problem.workspace`` by :func:`compute_bounds` with default settings (once per
+        robot spec and box in a process: the result is deterministic and frozen, and is
+        reused by later calls and by :func:`simulation_branch`).
+    show_progress : bool, optional
+        Progress bar (None: only on a terminal).
+
+    Returns
+    -------
+    BoundsResult
+    """
+    if problem.bounds is not None:
+        b = problem.bounds
+        return BoundsResult(
+            lambda_min=b.lambda_min,
+            lambda_max=b.lambda_max,
+            phi=b.phi,
+            sigma_min_J=None,
+            kind=USER,
+            robot=problem.robot.name if problem.robot is not None else "user",
+            workspace=problem.workspace,
+            notes=(f"bounds given in the problem file (source: {b.source})",),
+        )
+    assert problem.robot is not None and problem.workspace is not None  # Problem validates this
+    return _robot_bounds(problem.robot, problem.workspace, show_progress)
+
+
+# The default search is deterministic (seeded Sobol points, deterministic refinement) and its
+# result is frozen, so one process computes it once per (robot spec, box): ``tune`` and the
+# simulations that follow it (which need the branch of the worst λ_M) share it. A URDF file
+# edited while the process runs is not seen again.
+_CACHE_SIZE = 16
+_ROBOT_BOUNDS: dict[tuple[RobotSpec, Workspace], BoundsResult] = {}
+
+
+def _robot_bounds(spec: RobotSpec, workspace: Workspace, show_progress: bool | None) -> BoundsResult:
+    key = (spec, workspace)
+    hit = _ROBOT_BOUNDS.get(key)
+    if hit is None:
+        hit = compute_bounds(load_robot(spec), workspace, show_progress=show_progress)
+        if len(_ROBOT_BOUNDS) >= _CACHE_SIZE:
+            _ROBOT_BOUNDS.pop(next(iter(_ROBOT_BOUNDS)))
+        _ROBOT_BOUNDS[key] = hit
+    return hit
+
+
+def simulation_branch(problem: Problem, robot: Robot) -> str:
+    """The IK branch a simulation of ``problem`` on ``robot`` starts on.
+
+    A named ``workspace.branch`` is used as it is. For ``"worst"`` (the default) it is the
+    branch on which the problem's arm has its largest λ_M over the box (the worst case of
+    :func:`plant_bounds_for`'s search, computed once per robot and box in a process and
+    shared with it); a robot with one branch (the point model) uses it.
+
+    Parameters
+    ----------
+    problem : Problem
+        Its ``workspace.branch`` and, for ``"worst"``, its ``robot`` and ``workspace``.
+    robot : Robot
+        The model the simulation runs on.
+
+    Returns
+    -------
+    str
+        One of ``robot.branch_names``.
+    """
+    names = getattr(robot, "branch_names", (SINGLE_BRANCH,))
+    ws = problem.workspace
+    branch = ws.branch if ws is not None else WORST_BRANCH
+    if branch != WORST_BRANCH:
+        return branch
+    if len(names) == 1 or ws is None or problem.robot is None:
+        return names[0]
+    at = _robot_bounds(problem.robot, ws, False).lambda_max_at
+    assert at is not None and at.branch is not None
+    return at.branch

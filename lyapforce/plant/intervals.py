@@ -1,0 +1,766 @@
+r"""Ball-arithmetic kinematics and dynamics of a 3-joint arm, for :mod:`lyapforce.plant.proof`.
+
+Everything here is evaluated with python-flint's ``arb`` balls (midpoint, radius, outward
+rounding in every operation), so that each result encloses the exact value for *every*
+joint configuration in the input box. The arm is described by the Pinocchio model's own
+parameters (:class:`Chain`: joint placements, axes, link inertias, armature, operational
+frame), so any model that :class:`lyapforce.plant.robots.PinocchioRobot` accepts can be enclosed.
+
+With ``z_k`` the world axis and ``o_k`` the world origin of joint ``k``, ``p`` the
+operational point and ``c_j`` the centre of mass of body ``j``:
+
+.. math::
+
+    J_{:,k} = z_k \times (p - o_k) \ \text{(revolute)},\qquad J_{:,k} = z_k \ \text{(prismatic)},
+
+    B_Q = \sum_j m_j J_{v,j}^T J_{v,j} + J_{\omega,j}^T R_j I_j R_j^T J_{\omega,j}
+          + \operatorname{diag}(\text{armature}),
+
+the velocity Jacobians of body ``j`` taken over the joints that support it. A point or
+vector attached to body ``j`` moves with ``q_k`` (``k`` supporting ``j``) by
+``∂a/∂q_k = z_k × (a − o_k)`` (point), ``z_k × a`` (vector) for a revolute joint and
+``z_k`` (point), 0 (vector) for a prismatic one; ``∂J/∂q`` and ``∂B_Q/∂q`` follow by the
+product rule. The same formulas evaluated in floating point are checked against
+Pinocchio's ``computeFrameJacobian``, ``getFrameJacobianTimeVariation``, ``crba`` and
+``computeCoriolisMatrix`` in the tests.
+
+The evaluator is written once for any number type with ``+``, ``−``, ``×`` and ``sin_cos``:
+arb balls (enclosures over a box, or at a point), :class:`DNum` jets (derivatives), and
+:class:`QMat` second-order Taylor forms over a joint box, in which :mod:`lyapforce.plant.proof`
+runs the whole computation so that dependent quantities stay correlated.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from flint import arb, arb_mat
+
+from lyapforce.errors import RobotModelError
+
+__all__ = [
+    "Chain", "chain_from_pinocchio", "ChainEvaluator", "Kinematics", "DNum", "DMat", "jet", "QMat",
+]
+
+Vec = list  # a list of three arb balls
+
+
+# --------------------------------------------------------------------------- rounding
+def up(x: arb) -> float:
+    """A float >= every point of the ball ``x`` (+inf when ``x`` is not finite)."""
+    if not x.is_finite():
+        return math.inf
+    u = x.upper()
+    f = float(u.mid()) + 2.0 * float(u.rad())
+    while not (arb(f) >= u):
+        f = math.nextafter(f, math.inf)
+    return f
+
+
+def down(x: arb) -> float:
+    """A float <= every point of the ball ``x`` (-inf when ``x`` is not finite)."""
+    return -up(-x)
+
+
+def hull(lo: float, hi: float) -> arb:
+    """The smallest ball this module builds that contains the interval ``[lo, hi]``."""
+    return arb(lo).union(arb(hi))
+
+
+# --------------------------------------------------------------------------- small algebra
+def _cross(a: Vec, b: Vec) -> Vec:
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def _sub(a: Vec, b: Vec) -> Vec:
+    return [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+
+
+def _add(a: Vec, b: Vec) -> Vec:
+    return [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+
+
+def _matvec(R: arb_mat, v: Vec) -> Vec:
+    return [R[i, 0] * v[0] + R[i, 1] * v[1] + R[i, 2] * v[2] for i in range(3)]
+
+
+def _cols(cols: list[Vec]) -> arb_mat:
+    """3×n matrix whose columns are ``cols``."""
+    return _entries_matrix([[c[i] for c in cols] for i in range(3)])
+
+
+def _skew(z: Vec) -> arb_mat:
+    zero = arb(0)
+    return _entries_matrix([[zero, -z[2], z[1]], [z[2], zero, -z[0]], [-z[1], z[0], zero]])
+
+
+
+_ZERO: Vec = [arb(0), arb(0), arb(0)]  # shared: vectors are never modified in place
+
+
+def _zero() -> Vec:
+    return _ZERO
+
+
+# --------------------------------------------------------------------------- first-order jets
+class DNum:
+    """A ball with its three partial derivatives (forward mode, ``∂/∂q_0..2``), all arb balls.
+
+    Evaluating the kinematics with jets over a joint box encloses the derivatives of every
+    output over the box, which the proof uses for mean-value forms.
+    """
+
+    __slots__ = ("v", "d")
+
+    def __init__(self, v: arb, d: list) -> None:
+        self.v = v
+        self.d = d
+
+    def __add__(self, o):  # noqa: ANN001, ANN204
+        if isinstance(o, DNum):
+            return DNum(self.v + o.v, [a + b for a, b in zip(self.d, o.d, strict=True)])
+        if isinstance(o, (DMat, arb_mat)):
+            return NotImplemented
+        return DNum(self.v + o, self.d)
+
+    __radd__ = __add__
+
+    def __neg__(self):  # noqa: ANN204
+        return DNum(-self.v, [-a for a in self.d])
+
+    def __sub__(self, o):  # noqa: ANN001, ANN204
+        if isinstance(o, DNum):
+            return DNum(self.v - o.v, [a - b for a, b in zip(self.d, o.d, strict=True)])
+        return DNum(self.v - o, self.d)
+
+    def __rsub__(self, o):  # noqa: ANN001, ANN204
+        return DNum(o - self.v, [-a for a in self.d])
+
+    def __mul__(self, o):  # noqa: ANN001, ANN204
+        if isinstance(o, DNum):
+            return DNum(self.v * o.v, [a * o.v + self.v * b for a, b in zip(self.d, o.d, strict=True)])
+        if isinstance(o, (DMat, arb_mat)):
+            return NotImplemented
+        return DNum(self.v * o, [a * o for a in self.d])
+
+    def __rmul__(self, o):  # noqa: ANN001, ANN204
+        if isinstance(o, arb_mat):
+            return DMat(o * self.v, [o * a for a in self.d])
+        return DNum(self.v * o, [a * o for a in self.d])
+
+    def sin_cos(self) -> tuple[DNum, DNum]:
+        s, c = self.v.sin_cos()
+        return DNum(s, [c * a for a in self.d]), DNum(c, [-(s * a) for a in self.d])
+
+
+class DMat:
+    """An arb ball matrix with its three partial derivatives (see :class:`DNum`)."""
+
+    __slots__ = ("v", "d")
+
+    def __init__(self, v: arb_mat, d: list) -> None:
+        self.v = v
+        self.d = d
+
+    def nrows(self) -> int:
+        return self.v.nrows()
+
+    def ncols(self) -> int:
+        return self.v.ncols()
+
+    def __getitem__(self, ij):  # noqa: ANN001, ANN204
+        return DNum(self.v[ij], [a[ij] for a in self.d])
+
+    def __setitem__(self, ij, x) -> None:  # noqa: ANN001
+        if isinstance(x, DNum):
+            self.v[ij] = x.v
+            for a, b in zip(self.d, x.d, strict=True):
+                a[ij] = b
+        else:
+            self.v[ij] = x
+            for a in self.d:
+                a[ij] = 0
+
+    def __add__(self, o):  # noqa: ANN001, ANN204
+        if isinstance(o, DMat):
+            return DMat(self.v + o.v, [a + b for a, b in zip(self.d, o.d, strict=True)])
+        return DMat(self.v + o, [a for a in self.d])
+
+    __radd__ = __add__
+
+    def __neg__(self):  # noqa: ANN204
+        return DMat(-self.v, [-a for a in self.d])
+
+    def __sub__(self, o):  # noqa: ANN001, ANN204
+        if isinstance(o, DMat):
+            return DMat(self.v - o.v, [a - b for a, b in zip(self.d, o.d, strict=True)])
+        return DMat(self.v - o, [a for a in self.d])
+
+    def __rsub__(self, o):  # noqa: ANN001, ANN204
+        return DMat(o - self.v, [-a for a in self.d])
+
+    def __mul__(self, o):  # noqa: ANN001, ANN204
+        if isinstance(o, DMat):
+            return DMat(self.v * o.v, [a * o.v + self.v * b for a, b in zip(self.d, o.d, strict=True)])
+        if isinstance(o, DNum):
+            return DMat(self.v * o.v, [a * o.v + self.v * b for a, b in zip(self.d, o.d, strict=True)])
+        return DMat(self.v * o, [a * o for a in self.d])
+
+    def __rmul__(self, o):  # noqa: ANN001, ANN204
+        if isinstance(o, DNum):
+            return DMat(self.v * o.v, [a * o.v + self.v * b for a, b in zip(self.d, o.d, strict=True)])
+        return DMat(o * self.v, [o * a for a in self.d])
+
+    def transpose(self) -> DMat:
+        return DMat(self.v.transpose(), [a.transpose() for a in self.d])
+
+    def inv(self) -> DMat:
+        """Inverse; ``∂(A⁻¹) = −A⁻¹ ∂A A⁻¹``. Raises ZeroDivisionError like ``arb_mat.inv``."""
+        vi = self.v.inv()
+        return DMat(vi, [-(vi * a * vi) for a in self.d])
+
+
+def jet(Q: list) -> list[DNum]:
+    """The joint box ``Q`` (three arb) as jets with unit partials.
+
+    Parameters
+    ----------
+    Q : list of arb
+        The three joint intervals.
+
+    Returns
+    -------
+    list of DNum
+        Each joint with its value and the unit partials of the three joints.
+    """
+    return [DNum(Q[i], [arb(1) if k == i else arb(0) for k in range(3)]) for i in range(3)]
+
+
+def _entries_matrix(rows: list[list]):  # noqa: ANN202 - arb_mat or DMat
+    """An arb_mat from arb entries, or a DMat when some entry is a jet."""
+    try:  # arb entries, the common case: no scan of the entries for jets
+        return arb_mat(rows)
+    except TypeError:  # "cannot create arb from type DNum"
+        if any(isinstance(x, QMat) for row in rows for x in row):
+            return _qmat_from_entries(rows)
+        if not any(isinstance(x, DNum) for row in rows for x in row):
+            raise
+    v = arb_mat([[x.v if isinstance(x, DNum) else x for x in row] for row in rows])
+    d = [
+        arb_mat([[x.d[k] if isinstance(x, DNum) else arb(0) for x in row] for row in rows])
+        for k in range(3)
+    ]
+    return DMat(v, d)
+
+
+# --------------------------------------------------------------------------- the chain
+@dataclass(frozen=True, eq=False)
+class Chain:
+    """The parameters of a 3-joint Pinocchio model that its kinematics and ``B_Q`` need.
+
+    Attributes
+    ----------
+    parent : tuple of int
+        Parent joint index (0-2) of each joint, -1 for the base.
+    R_place, p_place : tuple of (3, 3) / (3,) ndarray
+        Placement of each joint frame in its parent's frame (``model.jointPlacements``).
+    axis : tuple of (3,) ndarray
+        Unit axis of each joint in its own frame.
+    revolute : tuple of bool
+        Revolute (True) or prismatic (False).
+    mass, lever, inertia : per joint
+        Body mass (kg), centre of mass in the joint frame (m), rotational inertia about the
+        centre of mass in the joint frame (kg m²), as in ``model.inertias``.
+    armature : (3,) ndarray
+        Rotor inertia added to the diagonal of ``B_Q`` (kg m² or kg).
+    frame_joint : int
+        Joint (0-2) carrying the operational frame.
+    p_frame : (3,) ndarray
+        Origin of the operational frame in that joint's frame, m.
+    """
+
+    parent: tuple[int, int, int]
+    R_place: tuple[np.ndarray, ...]
+    p_place: tuple[np.ndarray, ...]
+    axis: tuple[np.ndarray, ...]
+    revolute: tuple[bool, bool, bool]
+    mass: tuple[float, float, float]
+    lever: tuple[np.ndarray, ...]
+    inertia: tuple[np.ndarray, ...]
+    armature: np.ndarray
+    frame_joint: int
+    p_frame: np.ndarray
+
+    def support(self, j: int) -> tuple[int, ...]:
+        """Joints that move body ``j`` (its ancestors and itself), base first."""
+        out = []
+        while j >= 0:
+            out.append(j)
+            j = self.parent[j]
+        return tuple(reversed(out))
+
+
+def chain_from_pinocchio(model, frame_id: int) -> Chain:  # noqa: ANN001 - pinocchio.Model
+    """Read a :class:`Chain` from a 3-joint Pinocchio model and its operational frame.
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        The reduced 3-joint model.
+    frame_id : int
+        Index of the operational frame in ``model.frames``.
+
+    Returns
+    -------
+    Chain
+
+    Raises
+    ------
+    RobotModelError
+        If a joint is neither a revolute joint about an axis through its origin nor a
+        prismatic joint (its motion subspace is read from Pinocchio at q = 0).
+    """
+    parent, Rp, pp, axes, rev, mass, lever, inertia = [], [], [], [], [], [], [], []
+    for i in range(1, 4):
+        jm = model.joints[i]
+        jd = jm.createData()
+        jm.calc(jd, np.zeros(jm.nq))
+        S = np.asarray(jd.S, dtype=float).reshape(6)
+        lin, ang = S[:3], S[3:]
+        if np.linalg.norm(ang) > 1e-12 and np.linalg.norm(lin) <= 1e-12:
+            rev.append(True)
+            axes.append(ang / np.linalg.norm(ang))
+        elif np.linalg.norm(ang) <= 1e-12 and np.linalg.norm(lin) > 1e-12:
+            rev.append(False)
+            axes.append(lin / np.linalg.norm(lin))
+        else:
+            raise RobotModelError(
+                f"joint {model.names[i]!r} ({jm.shortname()}) is neither revolute nor prismatic; "
+                "the proven bounds support only those."
+            )
+        parent.append(int(model.parents[i]) - 1)
+        Rp.append(np.array(model.jointPlacements[i].rotation, dtype=float))
+        pp.append(np.array(model.jointPlacements[i].translation, dtype=float))
+        inert = model.inertias[i]
+        mass.append(float(inert.mass))
+        lever.append(np.array(inert.lever, dtype=float))
+        inertia.append(np.array(inert.inertia, dtype=float))
+    fr = model.frames[frame_id]
+    return Chain(
+        parent=tuple(parent),  # type: ignore[arg-type]
+        R_place=tuple(Rp),
+        p_place=tuple(pp),
+        axis=tuple(axes),
+        revolute=tuple(rev),  # type: ignore[arg-type]
+        mass=tuple(mass),  # type: ignore[arg-type]
+        lever=tuple(lever),
+        inertia=tuple(inertia),
+        armature=np.array(model.armature, dtype=float).reshape(3),
+        frame_joint=int(fr.parentJoint) - 1,
+        p_frame=np.array(fr.placement.translation, dtype=float),
+    )
+
+
+def _amat(A: np.ndarray) -> arb_mat:
+    return arb_mat([[float(v) for v in row] for row in np.asarray(A, dtype=float)])
+
+
+def _avec(v: np.ndarray) -> Vec:
+    return [arb(float(c)) for c in v]
+
+
+# --------------------------------------------------------------------------- evaluation
+@dataclass(frozen=True, eq=False)
+class Kinematics:
+    """Enclosures over a joint box (each an arb ball or ball matrix).
+
+    Attributes
+    ----------
+    p : list of 3 arb
+        Operational point, m.
+    J : arb_mat (3, 3)
+        Translational Jacobian ``∂p/∂q``.
+    dJ : tuple of 3 arb_mat, optional
+        ``∂J/∂q_k``.
+    M : arb_mat, optional
+        Joint-space inertia ``B_Q``.
+    dM : tuple of 3 arb_mat, optional
+        ``∂B_Q/∂q_k``.
+    """
+
+    p: Vec
+    J: arb_mat
+    dJ: tuple[arb_mat, arb_mat, arb_mat] | None = None
+    M: arb_mat | None = None
+    dM: tuple[arb_mat, arb_mat, arb_mat] | None = None
+
+
+class ChainEvaluator:
+    """Evaluates a :class:`Chain` in ball arithmetic (constants converted once)."""
+
+    def __init__(self, chain: Chain) -> None:
+        self.c = chain
+        self.R_place = [_amat(R) for R in chain.R_place]
+        self.p_place = [_avec(p) for p in chain.p_place]
+        self.axis = [_avec(a) for a in chain.axis]
+        self.K = [_amat(_np_skew(a)) for a in chain.axis]
+        self.K2 = [_amat(_np_skew(a) @ _np_skew(a)) for a in chain.axis]
+        self.lever = [_avec(v) for v in chain.lever]
+        self.inertia = [_amat(I) for I in chain.inertia]
+        self.mass = [arb(m) for m in chain.mass]
+        self.p_frame = _avec(chain.p_frame)
+        self.support = [chain.support(j) for j in range(3)]
+        self.eye = arb_mat([[1, 0, 0], [0, 1, 0], [0, 0, 1]])
+
+    # -- placements
+    def _frames(self, q: Vec) -> tuple[list[arb_mat], list[Vec], list[Vec]]:
+        """World rotation, origin and axis of each joint frame."""
+        c = self.c
+        Rw: list[arb_mat] = [None] * 3  # type: ignore[list-item]
+        ow: list[Vec] = [None] * 3  # type: ignore[list-item]
+        zw: list[Vec] = [None] * 3  # type: ignore[list-item]
+        for i in range(3):
+            par = c.parent[i]
+            if par < 0:
+                Rpar, opar = self.eye, _zero()
+            else:
+                Rpar, opar = Rw[par], ow[par]
+            Rpre = Rpar * self.R_place[i]
+            o = _add(opar, _matvec(Rpar, self.p_place[i]))
+            z = _matvec(Rpre, self.axis[i])
+            if c.revolute[i]:
+                s, co = q[i].sin_cos()
+                # Rodrigues: R(θ) = I + sin θ K + (1 − cos θ) K², K = [a]×
+                Rj = self.eye + self.K[i] * s + self.K2[i] * (1 - co)
+                Rw[i] = Rpre * Rj
+            else:
+                Rw[i] = Rpre
+                o = _add(o, [z[0] * q[i], z[1] * q[i], z[2] * q[i]])
+            ow[i], zw[i] = o, z
+        return Rw, ow, zw
+
+    def _dpoint(self, k: int, a: Vec, body: int, ow: list[Vec], zw: list[Vec]) -> Vec:
+        """∂a/∂q_k for a point ``a`` attached to ``body``."""
+        if k not in self.support[body]:
+            return _zero()
+        if self.c.revolute[k]:
+            return _cross(zw[k], _sub(a, ow[k]))
+        return list(zw[k])
+
+    def _dvector(self, k: int, v: Vec, body: int, zw: list[Vec]) -> Vec:
+        """∂v/∂q_k for a free vector ``v`` attached to ``body``."""
+        if k not in self.support[body] or not self.c.revolute[k]:
+            return _zero()
+        return _cross(zw[k], v)
+
+    def _point_jacobian(self, a: Vec, body: int, ow: list[Vec], zw: list[Vec]) -> list[Vec]:
+        return [self._dpoint(k, a, body, ow, zw) for k in range(3)]
+
+    def fk(self, q: Vec) -> Vec:
+        """Operational point only."""
+        Rw, ow, _ = self._frames(q)
+        f = self.c.frame_joint
+        return _add(ow[f], _matvec(Rw[f], self.p_frame))
+
+    def evaluate(self, q: Vec, *, derivatives: bool = True, inertia: bool = True) -> Kinematics:
+        """Enclosures of ``p``, ``J`` (and ``∂J/∂q``, ``B_Q``, ``∂B_Q/∂q``) over the box ``q``."""
+        c = self.c
+        Rw, ow, zw = self._frames(q)
+        f = c.frame_joint
+        p = _add(ow[f], _matvec(Rw[f], self.p_frame))
+        Jc = self._point_jacobian(p, f, ow, zw)
+        J = _cols(Jc)
+        if not derivatives and not inertia:
+            return Kinematics(p=p, J=J)
+        dJ = None
+        if derivatives:
+            dJ_list = []
+            for m in range(3):
+                cols = []
+                for k in range(3):
+                    if k not in self.support[f]:
+                        cols.append(_zero())
+                        continue
+                    # J_k = z_k × (p − o_k) (revolute) or z_k; z_k, o_k attached to body k
+                    dz = _zero() if m == k else self._dvector(m, zw[k], k, zw)
+                    if c.revolute[k]:
+                        dp = Jc[m]
+                        do = _zero() if m == k else self._dpoint(m, ow[k], k, ow, zw)
+                        cols.append(_add(_cross(dz, _sub(p, ow[k])), _cross(zw[k], _sub(dp, do))))
+                    else:
+                        cols.append(dz)
+                dJ_list.append(_cols(cols))
+            dJ = tuple(dJ_list)
+        if not inertia:
+            return Kinematics(p=p, J=J, dJ=dJ)  # type: ignore[arg-type]
+        M = arb_mat(3, 3)
+        dM = [arb_mat(3, 3), arb_mat(3, 3), arb_mat(3, 3)]
+        for j in range(3):
+            cm = _add(ow[j], _matvec(Rw[j], self.lever[j]))
+            Jv_cols = self._point_jacobian(cm, j, ow, zw)
+            Jw_cols = [
+                list(zw[k]) if (k in self.support[j] and c.revolute[k]) else _zero() for k in range(3)
+            ]
+            Jv, Jw = _cols(Jv_cols), _cols(Jw_cols)
+            Iw = Rw[j] * self.inertia[j] * Rw[j].transpose()
+            Jvt, Jwt = Jv.transpose(), Jw.transpose()
+            IJw = Iw * Jw
+            M += (Jvt * Jv) * self.mass[j] + Jwt * IJw
+            if not derivatives:
+                continue
+            for m in range(3):
+                if m not in self.support[j]:
+                    continue
+                dcm = Jv_cols[m]
+                dJv_cols, dJw_cols = [], []
+                for k in range(3):
+                    if k not in self.support[j]:
+                        dJv_cols.append(_zero())
+                        dJw_cols.append(_zero())
+                        continue
+                    dz = _zero() if m == k else self._dvector(m, zw[k], k, zw)
+                    if c.revolute[k]:
+                        do = _zero() if m == k else self._dpoint(m, ow[k], k, ow, zw)
+                        dJv_cols.append(
+                            _add(_cross(dz, _sub(cm, ow[k])), _cross(zw[k], _sub(dcm, do)))
+                        )
+                        dJw_cols.append(dz)
+                    else:
+                        dJv_cols.append(dz)
+                        dJw_cols.append(_zero())
+                dJv, dJw = _cols(dJv_cols), _cols(dJw_cols)
+                if c.revolute[m]:
+                    Zm = _skew(zw[m])
+                    dIw = Zm * Iw - Iw * Zm
+                else:
+                    dIw = arb_mat(3, 3)
+                t1 = dJv.transpose() * Jv
+                t2 = dJw.transpose() * IJw
+                dM[m] += (t1 + t1.transpose()) * self.mass[j] + t2 + t2.transpose()
+                dM[m] += Jwt * dIw * Jw
+        for i in range(3):
+            M[i, i] = M[i, i] + float(c.armature[i])
+        return Kinematics(p=p, J=J, dJ=dJ, M=M, dM=tuple(dM) if derivatives else None)  # type: ignore[arg-type]
+
+
+def _np_skew(a: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+# --------------------------------------------------------------------------- second-order forms
+_PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))  # (k, n), k ≤ n
+
+
+class QMat:
+    r"""A ball matrix (or ball) over a joint box as a second-order form with a remainder.
+
+    For every ``q`` in the box (``dq = q − q_c``)
+
+    .. math::
+
+        X(q) = X_c + \sum_k L_k\, dq_k + \sum_{k \le n} P_{kn}\, dq_k dq_n + \rho(q),
+
+    with ``X_c``, ``L_k``, ``P_kn`` fixed (exact) values held in thin balls ``c``, ``l``, ``p``
+    (the Taylor coefficients at ``q_c``) and ``ρ(q) ∈ r`` of third order in the box size.
+    Products keep the second-order cross terms
+    ``L_X L_Y`` exactly, so that the second-order terms cancel as they do at a point, and put
+    only third-order terms into the remainder; ``sin``/``cos`` carry their third-order
+    Lagrange remainders and the inverse ``(I + E)^{-1} = I − E + E² − E³(I + E)^{-1}``.
+    ``dq_k dq_n`` is enclosed as the ball product for ``k ≠ n`` and as ``[0, max dq_k²]``
+    for ``k = n``.
+    """
+
+    __slots__ = ("c", "l", "p", "r", "ctx", "_lin", "_quad", "_dev")
+
+    def __init__(self, c, l: list, p: list, r, ctx: tuple) -> None:  # noqa: ANN001, E741
+        self.c, self.l, self.p, self.r, self.ctx = c, l, p, r, ctx
+        self._lin = self._quad = self._dev = None
+
+    @property
+    def dq(self) -> list:
+        return self.ctx[0]
+
+    @staticmethod
+    def variables(qc: list, Q: list) -> list[QMat]:
+        """The joint coordinates ``q_k = q_{c,k} + dq_k`` over the box ``Q`` (centre ``qc``)."""
+        dq = [Q[k] - qc[k] for k in range(3)]
+        w = []
+        for k, n in _PAIRS:
+            if k == n:
+                h = dq[k].abs_upper()
+                w.append(arb(0).union(h * h))
+            else:
+                w.append(dq[k] * dq[n])
+        ctx = (dq, w)
+        zero = arb(0)
+        return [
+            QMat(qc[i], [arb(1) if k == i else zero for k in range(3)], [zero] * 6, zero, ctx)
+            for i in range(3)
+        ]
+
+    def lin(self):  # noqa: ANN201
+        if self._lin is None:
+            dq = self.ctx[0]
+            self._lin = self.l[0] * dq[0] + self.l[1] * dq[1] + self.l[2] * dq[2]
+        return self._lin
+
+    def quad(self):  # noqa: ANN201
+        if self._quad is None:
+            w = self.ctx[1]
+            q = self.p[0] * w[0]
+            for j in range(1, 6):
+                q = q + self.p[j] * w[j]
+            self._quad = q
+        return self._quad
+
+    def dev(self):  # noqa: ANN201
+        """A ball enclosing ``X(q) − X_c`` over the box."""
+        if self._dev is None:
+            self._dev = self.lin() + self.quad() + self.r
+        return self._dev
+
+    def enclosure(self):  # noqa: ANN201
+        """A ball enclosing ``X(q)`` for every q in the box."""
+        return self.c + self.dev()
+
+    def mv_centre(self):  # noqa: ANN201
+        """``C`` with ``X(q) ∈ C + Σ_k L_k dq_k`` over the box (a mean-value-like form)."""
+        return self.c + self.quad() + self.r
+
+    def nrows(self) -> int:
+        return self.c.nrows()
+
+    def ncols(self) -> int:
+        return self.c.ncols()
+
+    def _new(self, c, l, p, r) -> QMat:  # noqa: ANN001, E741
+        return QMat(c, l, p, r, self.ctx)
+
+    def __getitem__(self, ij) -> QMat:  # noqa: ANN001
+        return self._new(self.c[ij], [a[ij] for a in self.l], [a[ij] for a in self.p], self.r[ij])
+
+    def __setitem__(self, ij, x) -> None:  # noqa: ANN001
+        self.c, self.r = arb_mat(self.c), arb_mat(self.r)
+        self.l = [arb_mat(a) for a in self.l]
+        self.p = [arb_mat(a) for a in self.p]
+        self._lin = self._quad = self._dev = None
+        if isinstance(x, QMat):
+            self.c[ij], self.r[ij] = x.c, x.r
+            for a, b in zip(self.l, x.l, strict=True):
+                a[ij] = b
+            for a, b in zip(self.p, x.p, strict=True):
+                a[ij] = b
+        else:
+            self.c[ij], self.r[ij] = x, 0
+            for a in self.l + self.p:
+                a[ij] = 0
+
+    def __add__(self, o) -> QMat:  # noqa: ANN001
+        if isinstance(o, QMat):
+            return self._new(self.c + o.c, [a + b for a, b in zip(self.l, o.l, strict=True)],
+                             [a + b for a, b in zip(self.p, o.p, strict=True)], self.r + o.r)
+        return self._new(self.c + o, self.l, self.p, self.r)
+
+    __radd__ = __add__
+
+    def __sub__(self, o) -> QMat:  # noqa: ANN001
+        if isinstance(o, QMat):
+            return self._new(self.c - o.c, [a - b for a, b in zip(self.l, o.l, strict=True)],
+                             [a - b for a, b in zip(self.p, o.p, strict=True)], self.r - o.r)
+        return self._new(self.c - o, self.l, self.p, self.r)
+
+    def __rsub__(self, o) -> QMat:  # noqa: ANN001
+        return self._new(o - self.c, [-a for a in self.l], [-a for a in self.p], -self.r)
+
+    def __neg__(self) -> QMat:
+        return self._new(-self.c, [-a for a in self.l], [-a for a in self.p], -self.r)
+
+    def __mul__(self, o) -> QMat:  # noqa: ANN001
+        if not isinstance(o, QMat):  # a constant: exact scaling
+            return self._new(self.c * o, [a * o for a in self.l], [a * o for a in self.p], self.r * o)
+        cX, cY, lX, lY = self.c, o.c, self.l, o.l
+        c = cX * cY
+        l = [cX * b + a * cY for a, b in zip(lX, lY, strict=True)]  # noqa: E741
+        p = []
+        for j, (k, n) in enumerate(_PAIRS):
+            cross = lX[k] * lY[k] if k == n else lX[k] * lY[n] + lX[n] * lY[k]
+            p.append(cX * o.p[j] + self.p[j] * cY + cross)
+        LX, PX, LY, PY = self.lin(), self.quad(), o.lin(), o.quad()
+        # (c + L + P)_X ρ_Y + ρ_X Y + L_X P_Y + P_X (L_Y + P_Y): the terms of order three and up
+        r = (cX + LX + PX) * o.r + self.r * (cY + o.dev()) + LX * PY + PX * (LY + PY)
+        return self._new(c, l, p, r)
+
+    def __rmul__(self, o) -> QMat:  # noqa: ANN001
+        return self._new(o * self.c, [o * a for a in self.l], [o * a for a in self.p], o * self.r)
+
+    def __truediv__(self, o) -> QMat:  # noqa: ANN001 - by a constant only
+        return self._new(self.c / o, [a / o for a in self.l], [a / o for a in self.p], self.r / o)
+
+    def transpose(self) -> QMat:
+        return self._new(self.c.transpose(), [a.transpose() for a in self.l],
+                         [a.transpose() for a in self.p], self.r.transpose())
+
+    def _square_coeffs(self) -> list:
+        """Coefficients of ``(Σ_k l_k dq_k)²`` on the pairs (scalars)."""
+        l = self.l  # noqa: E741
+        return [l[k] * l[k] if k == n else 2 * (l[k] * l[n]) for k, n in _PAIRS]
+
+    def sin_cos(self) -> tuple[QMat, QMat]:
+        r"""``sin x, cos x`` of a scalar form, ``t = x − x_c = L + S`` (``S`` = quadratic part
+        plus remainder): ``sin(x_c + t) = s + C t − ½ s t² − ⅙ cos ξ t³`` and
+        ``cos(x_c + t) = C − s t − ½ C t² + ⅙ sin ξ t³``, ``t² = L² + 2LS + S²``."""
+        s, C = self.c.sin_cos()
+        L = self.lin()
+        S = self.quad() + self.r
+        t = self.dev()
+        t3 = t * t * t
+        sX, cX = (self.c + t).sin_cos()
+        sq = self._square_coeffs()
+        LS = L * S
+        S2 = S * S
+        sin = self._new(s, [C * a for a in self.l], [C * a - s * b / 2 for a, b in zip(self.p, sq, strict=True)],
+                        C * self.r - s * LS - s * S2 / 2 - cX * t3 / 6)
+        cos = self._new(C, [-(s * a) for a in self.l], [-(s * a) - C * b / 2 for a, b in zip(self.p, sq, strict=True)],
+                        -(s * self.r) - C * LS - C * S2 / 2 + sX * t3 / 6)
+        return sin, cos
+
+    def inv(self) -> QMat:
+        r"""Inverse, with ``Y = X_c^{-1}``, ``Δ = X − X_c = L + S`` and ``E = YΔ``:
+        ``X^{-1} = Y − YΔY + YΔYΔY − E³(I + E)^{-1}Y`` (exact). Linear part ``−Y L_k Y``,
+        quadratic ``−Y P Y + Y L Y L Y``, remainder
+        ``−Y ρ Y + Y(L Y S + S Y L + S Y S)Y − E³(I + E)^{-1} Y``.
+        Raises ZeroDivisionError when ``X_c`` or ``I + E`` may be singular."""
+        Y = self.c.inv()
+        n = Y.nrows()
+        eye = arb_mat([[1 if i == j else 0 for j in range(n)] for i in range(n)])
+        YL = [Y * a for a in self.l]
+        l = [-(a * Y) for a in YL]  # noqa: E741
+        p = []
+        for j, (k, m) in enumerate(_PAIRS):
+            q = YL[k] * YL[k] * Y if k == m else YL[k] * YL[m] * Y + YL[m] * YL[k] * Y
+            p.append(q - Y * self.p[j] * Y)
+        L = self.lin()
+        S = self.quad() + self.r
+        E = Y * self.dev()
+        r = (-(Y * self.r * Y) + Y * (L * Y * S + S * Y * L + S * Y * S) * Y
+             - E * E * E * (eye + E).inv() * Y)
+        return self._new(Y, l, p, r)
+
+
+def _qmat_from_entries(rows: list[list]) -> QMat:
+    """A matrix form from scalar second-order forms and constant entries."""
+    ctx = next(x.ctx for row in rows for x in row if isinstance(x, QMat))
+    zero = arb(0)
+
+    def part(f) -> arb_mat:  # noqa: ANN001
+        return arb_mat([[f(x) for x in row] for row in rows])
+
+    return QMat(
+        part(lambda x: x.c if isinstance(x, QMat) else x),
+        [part(lambda x, k=k: x.l[k] if isinstance(x, QMat) else zero) for k in range(3)],
+        [part(lambda x, j=j: x.p[j] if isinstance(x, QMat) else zero) for j in range(6)],
+        part(lambda x: x.r if isinstance(x, QMat) else zero),
+        ctx,
+    )

@@ -1,0 +1,1751 @@
+r"""Proven plant bounds λ_m, λ_M, Φ and σ_min(J) over a workspace box, eqs. (28) and (37).
+
+:func:`lyapforce.plant.bounds.compute_bounds` *estimates* the bounds the stability conditions
+(41)-(43) need by sampling the box. :func:`proven_bounds` *proves* them: every number it
+returns is a rigorous bound for every point of the box, obtained by branch and bound with
+validated (ball) arithmetic — python-flint's ``arb``, which rounds outwards in every
+operation. Samples only guide the search (where to split, when to stop) and give the
+"sampled" values printed beside the proven ones; no proven number rests on a sample.
+
+The proof, for a Pinocchio arm on one IK branch over the workspace box ``W``:
+
+1. **The branch's image, enclosed.** A joint box ``Q0`` is built around the branch's IK
+   solutions on a grid of ``W`` (:meth:`lyapforce.plant.robots.Robot.ik`, a guide only: grid
+   points where it finds no solution are left out) and *proved* to contain the whole image
+   ``q_b(W)``: it contains the branch solution ``q*`` at the centre of ``W``, and the
+   forward kinematics of each of its six faces misses ``W`` (checked in ball arithmetic on
+   face pieces, bisected until each one is excluded). The branch solution ``q_b`` is
+   continuous on the connected ``W``, so it cannot cross a face and ``q_b(W) ⊂ Q0``.
+   ``Q0`` is clipped to the joint limits, so the check also proves that the branch stays
+   within them over the box.
+2. **Plant quantities over joint boxes.** The search bisects ``Q0``. Each joint box is
+   first shrunk to the configurations in it that can map into ``W`` (a preconditioned
+   Gauss-Seidel step on the mean-value form of the forward kinematics); a box left empty,
+   or whose forward-kinematics enclosure misses ``W``, holds no point of the image and is
+   dropped.
+   On the others, the whole computation — forward kinematics, ``J``, ``∂J/∂q``, ``B_Q``,
+   ``∂B_Q/∂q`` from the Pinocchio model's own parameters (:mod:`lyapforce.plant.intervals`),
+   then ``B = J^{-T} B_Q J^{-1}`` (3a) and ``D_i = ∂B/∂x_i`` (the formula of
+   :mod:`lyapforce.plant.robots`) — runs in second-order forms about the box centre
+   (:class:`lyapforce.plant.intervals.QMat`, a Taylor model): each quantity is its value,
+   gradient and second-order coefficients at ``q_c``, exact up to rounding, plus a ball
+   remainder of third order in the box size,
+   ``F(q) ∈ F(q_c) + Σ_k ∂_kF(q_c) dq_k + Σ_{k≤n} P_kn dq_k dq_n + r_F``. Products put only
+   third-order terms into the remainder, ``sin``/``cos`` their Lagrange remainders, and the
+   inverse of J is expanded about ``J(q_c)^{-1}`` (``E = J(q_c)^{-1}(J − J(q_c))``,
+   ``J^{-1} = (I − E + E² − E³(I + E)^{-1}) J(q_c)^{-1}``). Unlike the interval inverse of J
+   over the box, whose every occurrence would vary independently, this keeps the
+   cancellation between the large terms of ``D``: measured on UR5 joint boxes of half-width
+   0.02 rad, the largest radius of an entry of ``D`` is 7.6 kg/m (the entries' actual
+   half-spread: 5.5; the interval inverse gave 143, first-order forms 27) and of ``B``
+   0.74 kg (0.6; 5.8 and 1.5). The linear part is kept apart for the eigenvalue bounds
+   below (mean-value sets ``C + Σ_k L_k dq_k``, ``C`` = value, quadratic part and
+   remainder). Boxes straddling the boundary of ``W`` also cover configurations just
+   outside it, which only makes the bounds safer.
+3. **Eigenvalues and norms, bounded.** For a ball matrix with midpoint ``S`` and radius
+   ``R``, Weyl's inequality ``λ(S) − ‖R‖₂ ≤ λ(B) ≤ λ(S) + ‖R‖₂`` with
+   ``‖R‖₂ ≤ min(‖R‖_F, max row sum)``; the midpoint's eigenvalues are computed in floating
+   point and then *proved* by checking that ``μI − S`` (or ``S − νI``) is positive
+   definite (Sylvester's criterion in ball arithmetic). Sharper: the mean-value form
+   rotated into the midpoint's eigenvectors with scaled Gershgorin discs and Ostrowski's
+   theorem, and for λ(B) the inverse-free test ``B_Q − μ JᵀJ ≻ 0 ⇔ λ_min(B) > μ``
+   (``μ JᵀJ − B_Q ≻ 0 ⇔ λ_max(B) < μ``). σ_min(J) likewise, through the midpoint's SVD.
+   For Φ, ``φ = max_{‖e‖=1} ‖Σ e_i D_i‖`` (the definition of :mod:`lyapforce.plant.bounds`,
+   ``Φ = e_max φ``): first ``φ ≤ ‖[vec D_1, vec D_2, vec D_3]‖₂`` (a Frobenius bound), and
+   when that is not tight enough, a covering of the unit sphere by cells of the cube's
+   faces: if the maximiser ``e*`` lies in a cell of angular radius δ around the unit
+   ``e_C``, then ``‖Σ e_{C,i} D_i‖ ≥ |v*ᵀ(Σ e_{C,i} D_i)v*| = φ cos∠(e_C, e*) ≥ φ cos δ``,
+   so ``φ ≤ max_C ‖Σ e_{C,i} D_i‖ / cos δ_C`` — a bound of second order in the cell size,
+   refined only in the cells that need it. In a cell whose direct bound is not enough, the
+   norm is bounded through the linear part of the forms (``Σ e_{C,i} D_i`` in the mean-value
+   set, rotated into the midpoint's eigenvectors, as for λ(B)), so that its excess over the
+   centre's value is the first-order change of the eigenvalues rather than the entries' radii.
+
+The analytic :class:`~lyapforce.plant.robots.PointRobot` (``q = x``) is searched directly over
+boxes of ``W``. Boxes are bisected, worst first, until on each box the proven bounds of
+λ_m, λ_M and Φ are within ``tol`` (relative) of the best values actually attained (the
+sampled estimate, or a box centre inside ``W`` when that is more extreme), or a budget runs
+out; σ_min(J) has to be proved positive on every box (no singularity, and the covering
+argument below) and is reported with its gap, but no box is split for σ alone. For the
+worst case over branches, each branch is told the worst case's sampled extremes
+(``attained``): a branch that does not set the worst case stops once its bounds are within
+``tol`` of the worst case's — a stopping rule only, no bound rests on it — and the branches
+run as one process each, so that those that stop early leave their CPU to the others.
+
+**Reachability, proved.** That every point of ``W`` has an IK solution in ``Q0`` follows
+from three hypotheses, each checked by the code (a failing one refuses the box with a
+message naming it; there is no fallback):
+
+(i) the faces of ``Q0`` map outside ``W`` (step 1; :class:`ProofCoverageError` otherwise);
+(ii) σ_min(J) has a proved positive lower bound on every joint box the search keeps, and
+     the boxes it drops (or cuts off by contraction) hold no configuration mapping into
+     ``W`` (step 2 and 3; :class:`ProofSingularError` otherwise);
+(iii) ``fk(q*)`` lies in the interior of ``W``, proved in ball arithmetic at the seed
+      ``q*`` (the robot's IK at the centre; :class:`ProofCoverageError` otherwise).
+
+Then ``f = fk`` restricted to ``U = int Q0 ∩ fk⁻¹(int W)`` is a local homeomorphism onto
+an open subset of ``int W`` (inverse function theorem, by (ii)), and proper: for a compact
+``K ⊂ int W``, ``fk⁻¹(K) ∩ Q0`` is closed in the compact ``Q0`` and misses its boundary
+by (i), so it is a compact subset of ``U``. A proper map into a locally compact Hausdorff
+space is closed, so ``f(U)`` is open and closed in the connected ``int W``, and non-empty
+by (iii): ``f(U) = int W`` (``f`` is a covering map, and the branch is its lift through
+``q*``). A point on the boundary of ``W`` is a limit of interior points whose solutions in
+the compact ``Q0`` have a convergent subsequence, whose limit solves it by continuity. So
+every point of the box is reachable with a solution in ``Q0`` — proved, not sampled.
+
+What is proved, exactly: every point of the box has an IK solution inside ``Q0``; every
+IK solution inside ``Q0`` of every point of the box satisfies the bounds; and the branch's
+solution, continued from the robot's own IK at the box centre, stays inside ``Q0``. The
+one modelling assumption is the meaning of a branch: a continuous IK solution over the
+box. A box reaching a point where σ_min(J) is below
+``tolerances.SIGMA_MIN_J_THRESHOLD`` while the proven lower bound there is not positive is
+refused as touching (or nearing) a singularity, as the sampled search refuses it.
+
+Scope. The bounds hold for the arm on the named branch over the box; the theorem's
+``‖e‖ ≤ e_max`` must stay inside the box for them to apply along the motion, which
+:func:`proven_bounds` checks when given the equilibrium ``x_inf``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import heapq
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from flint import arb, arb_mat
+
+from lyapforce import tolerances as tol_mod
+from lyapforce.errors import (
+    ProofBudgetError,
+    ProofCoverageError,
+    ProofError,
+    ProofSingularError,
+    RobotModelError,
+    SingularWorkspaceError,
+    SpecError,
+)
+from lyapforce.plant.bounds import BoundsResult, compute_bounds, phi_unit
+from lyapforce.plant.intervals import ChainEvaluator, QMat, chain_from_pinocchio, down, hull, up
+from lyapforce.plant.robots import PinocchioRobot, PointRobot, Robot
+from lyapforce.runtime.forkmap import fork_map
+from lyapforce.spec import PlantBounds, Workspace, to_dict
+from lyapforce.status import BoundsKind
+
+__all__ = [
+    "PROVEN",
+    "WORST",
+    "ProvenBounds",
+    "ProofError",
+    "ProofBudgetError",
+    "ProofCoverageError",
+    "ProofSingularError",
+    "proven_bounds",
+    "DEFAULT_TOL",
+    "DEFAULT_MAX_BOXES",
+    "DEFAULT_TIME_LIMIT",
+]
+
+Vec3 = tuple[float, float, float]
+
+#: ``kind`` of bounds proved by :func:`proven_bounds` (:class:`~lyapforce.status.BoundsKind`).
+PROVEN = BoundsKind.PROVEN
+#: ``branch`` value asking for the worst case over every branch reachable at the box centre.
+WORST = "worst"
+#: Default relative gap between each proven bound and the best attained value.
+DEFAULT_TOL = 0.05
+#: Default budget: boxes evaluated.
+DEFAULT_MAX_BOXES = 20000
+#: Default budget: wall-clock seconds.
+DEFAULT_TIME_LIMIT = 120.0
+
+_PHI_CELLS = 80  # sphere cells evaluated at most per box for the fine Φ bound
+_MIN_WIDTH_RTOL = 1e-6  # boxes are not split below this fraction of the initial box's largest edge
+_QUANTITIES = ("lambda_min", "lambda_max", "phi", "sigma_min_J")
+
+
+# --------------------------------------------------------------------------- result
+@dataclass(frozen=True)
+class ProvenBounds:
+    """Rigorous λ_m, λ_M (37), Φ (28) and σ_min(J) over a box, beside the sampled ones.
+
+    Attributes
+    ----------
+    lambda_min, lambda_max : float
+        Proven ``λ_m ≤ eig B(x) ≤ λ_M`` for every x in the box, kg.
+    phi : float
+        Proven ``Φ ≥ ‖Σ e_i ∂B/∂x_i‖`` for every x in the box and ``‖e‖ ≤ e_max``, kg.
+    sigma_min_J : float
+        Proven lower bound of σ_min(J) over the box, m/rad (> 0: no singularity).
+    sampled_lambda_min, sampled_lambda_max, sampled_phi, sampled_sigma_min_J : float or None
+        The sampled estimate of :func:`lyapforce.plant.bounds.compute_bounds` (None when it
+        was not run or refused the box).
+    attained_lambda_min, attained_lambda_max, attained_phi, attained_sigma_min_J : float
+        The most extreme value actually found at a point of the box on this branch (the
+        sampled estimate or a box centre of the proof), which the proven bound must bracket
+        (for ``branch="worst"``, the worst over the branches).
+    gap_lambda_min, gap_lambda_max, gap_phi, gap_sigma_min_J : float
+        Relative gap between proven and attained values, ``|proven − attained| / attained``.
+    kind : str
+        ``"proven"``.
+    robot, branch : str
+        Model name and IK branch.
+    workspace : Workspace
+        The box (m); its ``e_max`` and ``branch`` are the ones used.
+    e_max : float
+        Error radius of (28), m.
+    tol : float
+        Relative gap target.
+    boxes : int
+        Boxes evaluated; ``leaves`` of them form the final partition.
+    seconds : float
+        Wall time, s.
+    x_inf : (3,) tuple or None
+        The equilibrium whose error ball was checked; ``error_ball_inside`` says whether
+        ``‖x − x_inf‖ ≤ e_max`` lies inside the box (None: not checked).
+    worst_boxes : dict
+        For each quantity, the ``(lower, upper)`` corners of the box that sets it, in the
+        search's coordinates (``coordinates``).
+    extreme_branches : dict
+        For each quantity (``lambda_min``, ``lambda_max``, ``phi``, ``sigma_min_J``), the IK
+        branch whose box sets it (for ``branch="worst"``, the branch of the worst case).
+    coordinates : str
+        ``"joint"`` (rad or m: the search ran over joint boxes) or ``"operational"`` (m).
+    face_pieces : int
+        Pieces of the initial joint box's faces checked to prove it holds the branch.
+    branches : tuple of ProvenBounds
+        For ``branch="worst"``: the result on each branch, the top-level values being the
+        worst case over them (empty otherwise).
+    notes : tuple of str
+    """
+
+    lambda_min: float
+    lambda_max: float
+    phi: float
+    sigma_min_J: float
+    attained_lambda_min: float
+    attained_lambda_max: float
+    attained_phi: float
+    attained_sigma_min_J: float
+    gap_lambda_min: float
+    gap_lambda_max: float
+    gap_phi: float
+    gap_sigma_min_J: float
+    robot: str
+    branch: str
+    workspace: Workspace
+    e_max: float
+    tol: float
+    boxes: int
+    leaves: int
+    seconds: float
+    sampled_lambda_min: float | None = None
+    sampled_lambda_max: float | None = None
+    sampled_phi: float | None = None
+    sampled_sigma_min_J: float | None = None
+    x_inf: Vec3 | None = None
+    error_ball_inside: bool | None = None
+    kind: str = PROVEN
+    worst_boxes: dict[str, tuple[Vec3, Vec3]] = field(default_factory=dict)
+    extreme_branches: dict[str, str] = field(default_factory=dict)
+    coordinates: str = "joint"
+    face_pieces: int = 0
+    branches: tuple[ProvenBounds, ...] = ()
+    notes: tuple[str, ...] = ()
+
+    def document(self) -> dict:
+        """The result as JSON-ready data (``bounds --proof --json``).
+
+        The fields of :func:`~lyapforce.spec.to_dict`, each entry of ``branches`` also named
+        by ``name`` (as the sampled :class:`~lyapforce.plant.bounds.BranchBounds` are), so that both
+        kinds of bounds list their branches the same way.
+
+        Returns
+        -------
+        dict
+        """
+        doc = to_dict(self)
+        for entry in doc["branches"]:
+            entry["name"] = entry["branch"]
+        return doc
+
+    @property
+    def within_tol(self) -> bool:
+        """Whether the gaps of λ_m, λ_M and Φ are at most ``tol`` (σ_min(J) need only be > 0)."""
+        return max(self.gap_lambda_min, self.gap_lambda_max, self.gap_phi) <= self.tol
+
+    def to_plant_bounds(self) -> PlantBounds:
+        """The bounds as a :class:`~lyapforce.spec.PlantBounds` (source names the proof)."""
+        return PlantBounds(
+            lambda_max=self.lambda_max,
+            phi=self.phi,
+            lambda_min=self.lambda_min,
+            source=f"{PROVEN} ({self.robot}, branch {self.branch})",
+        )
+
+    def summary(self) -> str:
+        """A few human-readable lines."""
+
+        def row(name: str, unit: str, proven: float, sampled: float | None, gap: float, rel: str) -> str:
+            s = "n/a" if sampled is None else f"{sampled:.6g}"
+            return f"  {name:<12} {rel} {proven:.6g} {unit}   (sampled {s}, gap {100 * gap:.2f} %)"
+
+        w = self.workspace
+        lines = [
+            f"proven bounds for {self.robot}, branch {self.branch} ({self.boxes} boxes, "
+            f"{self.seconds:.1f} s, tolerance {100 * self.tol:g} %)",
+            row("λ_m", "kg", self.lambda_min, self.sampled_lambda_min, self.gap_lambda_min, ">="),
+            row("λ_M", "kg", self.lambda_max, self.sampled_lambda_max, self.gap_lambda_max, "<="),
+            row("Φ", "kg", self.phi, self.sampled_phi, self.gap_phi, "<="),
+            # J of a joint-space search is in m/rad; of the point model (q = x), dimensionless.
+            row("σ_min(J)", "m/rad" if self.coordinates == "joint" else "m/m", self.sigma_min_J, self.sampled_sigma_min_J, self.gap_sigma_min_J, ">="),
+            f"  workspace    {list(w.lower)} .. {list(w.upper)} m, e_max = {self.e_max:g} m",
+        ]
+        if self.error_ball_inside is None:
+            lines.append("  error ball   not checked (no equilibrium x∞ given)")
+        else:
+            lines.append(
+                f"  error ball   ‖x − x∞‖ ≤ e_max around x∞ = {list(self.x_inf or ())} m "
+                + ("lies inside the box" if self.error_ball_inside else "is NOT inside the box")
+            )
+        lines.extend(f"  note: {n}" for n in self.notes)
+        return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- eigenvalue bounds
+def _sym_parts(A: arb_mat) -> tuple[np.ndarray, arb]:
+    """Exactly symmetric float midpoint ``S`` of a ball matrix and ``r ≥ ‖A' − S‖₂``.
+
+    Valid for every *symmetric* ``A'`` in the ball ``A`` (entries ``(i, j)`` and ``(j, i)``
+    both contain ``A'_ij``, so their intersection does).
+    """
+    n = A.nrows()
+    S = np.empty((n, n))
+    R = [[arb(0)] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i, n):
+            a = A[i, j]
+            if i != j and a.overlaps(A[j, i]):
+                a = a.intersection(A[j, i])
+            m = float(a.mid())
+            S[i, j] = S[j, i] = m
+            r = (a - m).abs_upper()
+            R[i][j] = R[j][i] = r
+    fro = arb(0)
+    row_max = arb(0)
+    for i in range(n):
+        row = arb(0)
+        for j in range(n):
+            fro += R[i][j] * R[i][j]
+            row += R[i][j]
+        row_max = row_max.max(row)
+    bound = fro.sqrt().upper().min(row_max)
+    return S, arb(up(bound))
+
+
+def _pd(A: list[list[arb]]) -> bool:
+    """Sylvester's criterion in ball arithmetic: True only if ``A`` is certainly positive definite."""
+    n = len(A)
+    if n >= 1 and not A[0][0] > 0:
+        return False
+    if n >= 2 and not (A[0][0] * A[1][1] - A[0][1] * A[1][0]) > 0:
+        return False
+    if n >= 3 and not arb_mat(A).det() > 0:
+        return False
+    return True
+
+
+def _lambda_max_of(S: np.ndarray, approx: float) -> arb:
+    """An exact ``μ`` with ``λ_max(S) ≤ μ`` for a float symmetric matrix (proved, not estimated)."""
+    n = len(S)
+    scale = max(float(np.abs(S).max()), 1e-300)
+    for e in (2.0**-40, 2.0**-30, 2.0**-20, 2.0**-10):
+        mu = approx + e * scale
+        A = [[(arb(mu) if i == j else arb(0)) - S[i, j] for j in range(n)] for i in range(n)]
+        if _pd(A):
+            return arb(mu)
+    # Gershgorin discs: always valid, rarely needed (clustered eigenvalues).
+    g = arb(-math.inf)
+    for i in range(n):
+        ri = arb(S[i, i])
+        for j in range(n):
+            if j != i:
+                ri += abs(arb(S[i, j]))
+        g = g.max(ri)
+    return arb(up(g))
+
+
+def _eig_bounds(A: arb_mat) -> tuple[float, float]:
+    """``(lo, hi)`` with ``lo ≤ λ_min(A') ≤ λ_max(A') ≤ hi`` for every symmetric ``A'`` in ``A``."""
+    S, r = _sym_parts(A)
+    if not np.all(np.isfinite(S)):
+        return -math.inf, math.inf
+    w = np.linalg.eigvalsh(S)
+    hi = _lambda_max_of(S, float(w[-1])) + r
+    lo = -_lambda_max_of(-S, float(-w[0])) - r
+    return down(lo), up(hi)
+
+
+def _gershgorin(T: arb_mat, k: int, lower: bool) -> float:
+    """Gershgorin bound on the eigenvalues of every (real-spectrum) matrix in the ball ``T``,
+    after the similarity ``diag(α e_k + (1 − e_k)) T diag(...)⁻¹`` (best of a few α): a
+    lower bound of λ_min if ``lower`` else an upper bound of λ_max."""
+    n = T.nrows()
+    best = -math.inf if lower else math.inf
+    for alpha in (1.0, 0.3, 0.1, 0.03, 0.01, 0.003):
+        s = [alpha if i == k else 1.0 for i in range(n)]
+        val = math.inf if lower else -math.inf
+        for i in range(n):
+            r = arb(0)
+            for j in range(n):
+                if j != i:
+                    r += abs(T[i, j]) * (s[i] / s[j])
+            if lower:
+                val = min(val, down(T[i, i] - r.upper()))
+            else:
+                val = max(val, up(T[i, i] + r.upper()))
+        best = max(best, val) if lower else min(best, val)
+    return best
+
+
+def _eig_bounds_mv(
+    box: arb_mat, centre: arb_mat, slopes: Sequence[arb_mat], steps: Sequence[arb],
+    direct: bool = True,
+) -> tuple[float, float]:
+    """``(lo, hi)`` bracketing the eigenvalues of every symmetric ``A`` in ``box`` that also lies in
+    the mean-value set ``centre + Σ_n slopes_n steps_n``; tight to first order.
+
+    With ``V`` the floating-point eigenvectors of the midpoint, ``T = Vᵀ A V`` is enclosed as
+    ``VᵀCV + Σ_n (VᵀG_nV) steps_n``: its diagonal radii are then the first-order changes of the
+    eigenvalues themselves. Gershgorin discs (scaled, second order in the off-diagonal part)
+    bound the eigenvalues of ``T``; Ostrowski's theorem (``λ_k(VᵀAV) = θ_k λ_k(A)`` with
+    ``θ_k`` between the extreme eigenvalues of ``VᵀV``) carries them back to ``A``.
+    Falls back to :func:`_eig_bounds` when that is tighter (``direct=False``: that bound is
+    not computed, and ``(-inf, inf)`` stands for it).
+    """
+    lo0, hi0 = _eig_bounds(box) if direct else (-math.inf, math.inf)
+    S, _ = _sym_parts(centre)
+    if not np.all(np.isfinite(S)):
+        return lo0, hi0
+    w, Vf = np.linalg.eigh(S)
+    V = arb_mat([[float(v) for v in row] for row in Vf])
+    Vt = V.transpose()
+    T = Vt * centre * V
+    for G, st in zip(slopes, steps, strict=True):
+        T = T + (Vt * G * V) * st
+    T = _intersect(T, Vt * box * V)
+    E = Vt * V
+    eta = arb(0)
+    for i in range(3):
+        for j in range(3):
+            e = E[i, j] - (1 if i == j else 0)
+            eta += e * e
+    eta = arb(up(eta.sqrt()))
+    if not eta < 0.5:
+        return lo0, hi0
+    lo_t = arb(_gershgorin(T, 0, True))
+    hi_t = arb(_gershgorin(T, T.nrows() - 1, False))
+    lo = lo_t / (1 + eta) if lo_t > 0 else lo_t / (1 - eta)
+    hi = hi_t / (1 - eta) if hi_t > 0 else hi_t / (1 + eta)
+    return max(lo0, down(lo)), min(hi0, up(hi))
+
+
+def _sigma_min_lb(J: arb_mat) -> float:
+    """A lower bound of σ_min over every matrix in the ball ``J`` (Weyl for singular values)."""
+    n = J.nrows()
+    Jm = np.array([[float(J[i, j].mid()) for j in range(n)] for i in range(n)])
+    if not np.all(np.isfinite(Jm)):
+        return -math.inf
+    Ja = arb_mat([[float(v) for v in row] for row in Jm])
+    lo, _ = _eig_bounds(Ja.transpose() * Ja)
+    s = down(arb(max(lo, 0.0)).sqrt())
+    R = [[(J[i, j] - Jm[i, j]).abs_upper() for j in range(n)] for i in range(n)]
+    fro = arb(0)
+    for i in range(n):
+        for j in range(n):
+            fro += R[i][j] * R[i][j]
+    return down(arb(s) - fro.sqrt())
+
+
+def _orth_defect(V: arb_mat) -> arb:
+    """``η ≥ ‖VᵀV − I‖₂`` (Frobenius), so that the singular values of V lie in ``[√(1−η), √(1+η)]``."""
+    E = V.transpose() * V
+    eta = arb(0)
+    for i in range(E.nrows()):
+        for j in range(E.ncols()):
+            e = E[i, j] - (1 if i == j else 0)
+            eta += e * e
+    return arb(up(eta.sqrt()))
+
+
+def _sigma_min_lb_mv(
+    box: arb_mat, centre: arb_mat, slopes: Sequence[arb_mat], steps: Sequence[arb]
+) -> float:
+    """Lower bound of σ_min over the ball ``box`` met with the mean-value set, tight to first order.
+
+    ``T = Uᵀ J V`` with the floating-point SVD of the centre: ``σ_min(T) ≥ min_i |T_ii| −
+    ‖offdiag T‖_F`` (Weyl), and ``σ_min(J) ≥ σ_min(T) / (σ_max(U) σ_max(V))``.
+    """
+    base = _sigma_min_lb(box)
+    Cm = np.array([[float(centre[i, j].mid()) for j in range(3)] for i in range(3)])
+    if not np.all(np.isfinite(Cm)):
+        return base
+    Uf, _sv, Vtf = np.linalg.svd(Cm)
+    U = arb_mat([[float(v) for v in row] for row in Uf])
+    V = arb_mat([[float(v) for v in row] for row in Vtf.T])
+    Ut = U.transpose()
+    T = Ut * centre * V
+    for G, st in zip(slopes, steps, strict=True):
+        T = T + (Ut * G * V) * st
+    T = _intersect(T, Ut * box * V)
+    eu, ev = _orth_defect(U), _orth_defect(V)
+    if not (eu < 0.5 and ev < 0.5):
+        return base
+    diag = min(down(abs(T[i, i]).lower()) if not T[i, i].contains(0) else 0.0 for i in range(3))
+    off = arb(0)
+    for i in range(3):
+        for j in range(3):
+            if i != j:
+                a = abs(T[i, j]).upper()
+                off += a * a
+    sig_t = arb(diag) - off.sqrt()
+    scale = ((1 + eu) * (1 + ev)).sqrt()
+    return max(base, down(sig_t / scale) if sig_t > 0 else down(sig_t))
+
+
+def _pencil_bounds(
+    gen: tuple, lam_lo: float, lam_hi: float, centre_B: arb_mat, targets: tuple[float, float]
+) -> tuple[float, float]:
+    """Sharpen ``(lam_lo, lam_hi)`` for ``B = J^{-T} B_Q J^{-1}`` without inverting J.
+
+    ``λ_min(B) > μ`` iff ``B_Q − μ JᵀJ ≻ 0`` and ``λ_max(B) < μ`` iff ``μ JᵀJ − B_Q ≻ 0``
+    (congruence by J, Sylvester's law of inertia). These matrices are polynomials in ``J``
+    and ``B_Q``: ``gen = (J, B_Q)`` are their second-order forms over the joint box
+    (:class:`lyapforce.plant.intervals.QMat`), so ``B_Q − μ JᵀJ`` is formed with its exact
+    Taylor coefficients and a third-order remainder, free of the inverse of J, and its eigenvalues bounded
+    by :func:`_eig_bounds_mv`. ``targets`` (the values the search needs) are tried
+    first, then a few bisection steps towards the centre's eigenvalues; the sharpest proved
+    ``μ`` is kept (on a box that must be split anyway these steps do not change the search's
+    outcome, but they keep the bounds reported when a budget runs out tight: measured on the
+    default UR5 box, λ_m's gap after 10 000 boxes was 143 % with them and 440 % without).
+    """
+    Jf, Mf = gen
+    S, _ = _sym_parts(centre_B)
+    if not np.all(np.isfinite(S)):
+        return lam_lo, lam_hi
+    w = np.linalg.eigvalsh(S)
+    JtJ = Jf.transpose() * Jf
+
+    def positive(mu: float, sign: float) -> bool:
+        A = (Mf - JtJ * arb(mu)) * arb(sign)
+        Ab = A.enclosure()
+        lo, _ = _eig_bounds_mv(Ab, A.mv_centre(), A.l, A.dq, direct=False)
+        return lo > 0.0 or _eig_bounds(Ab)[0] > 0.0  # the direct bound only when needed
+
+    def sharpen(bound: float, est: float, target: float, sign: float) -> float:
+        # prove μ = target if it lies between the direct bound and the estimate, then
+        # bisect (a few steps) towards the estimate if it passed, towards the bound if not
+        if not (sign * (est - bound) > 0) or sign * (bound - target) >= 0:
+            return bound  # nothing to gain, or already good enough
+        good, bad = bound, est
+        mu = target if sign * (target - bound) > 0 and sign * (est - target) > 0 else 0.5 * (bound + est)
+        for _ in range(3):
+            if positive(mu, sign):
+                good = mu
+            else:
+                bad = mu
+            mu = 0.5 * (good + bad)
+        return good
+
+    lo_best = sharpen(lam_lo, float(w[0]), targets[0], 1.0)
+    hi_best = sharpen(lam_hi, float(w[-1]), targets[1], -1.0)
+    return lo_best, hi_best
+
+
+def _norm_ub(A: arb_mat) -> float:
+    """Upper bound of the spectral norm over the symmetric matrices in ``A``: ``μ + ‖R‖₂`` with
+    ``μI ± S ≻ 0`` proved for the midpoint ``S``."""
+    S, r = _sym_parts(A)
+    if not np.all(np.isfinite(S)):
+        return math.inf
+    w = np.linalg.eigvalsh(S)
+    mu = float(np.max(np.abs(w))) * (1.0 + 2.0**-40) + 1e-300
+    m = arb(mu)
+    n = len(S)
+    plus = [[(m if i == j else arb(0)) - S[i, j] for j in range(n)] for i in range(n)]
+    minus = [[(m if i == j else arb(0)) + S[i, j] for j in range(n)] for i in range(n)]
+    if _pd(plus) and _pd(minus):
+        return up(m + r)
+    lo, hi = _eig_bounds(A)
+    return max(hi, -lo)
+
+
+def _phi_frobenius(D: Sequence[arb_mat]) -> float:
+    """``φ ≤ ‖[vec D_1, vec D_2, vec D_3]‖₂`` (as ``‖·‖₂ ≤ ‖·‖_F``)."""
+    G = arb_mat(3, 3)
+    for i in range(3):
+        for j in range(i, 3):
+            s = arb(0)
+            for a in range(3):
+                for b in range(3):
+                    s += D[i][a, b] * D[j][a, b]
+            G[i, j] = s
+            G[j, i] = s
+    _, hi = _eig_bounds(G)
+    return up(arb(max(hi, 0.0)).sqrt())
+
+
+def _phi_ascent(dB: np.ndarray, e0: np.ndarray, iters: int = 10) -> tuple[float, np.ndarray]:
+    """φ of one float tensor ``dB`` (3, 3, 3) by the alternating ascent of
+    :func:`lyapforce.plant.bounds.phi_unit` from the unit direction ``e0`` (a guide, not a bound).
+
+    Each value is attained: ``φ ≥ ‖Σ e'_i D_i‖ ≥ |vᵀ(Σ e'_i D_i)v| = ‖w‖`` for
+    ``w_i = vᵀD_i v`` and ``e' = w/‖w‖``, so the result is a lower estimate of φ, as an
+    attained value must be.
+    """
+    e, best, best_e = e0, 0.0, e0
+    for _ in range(iters):
+        lam, vec = np.linalg.eigh(np.tensordot(e, dB, 1))
+        v = vec[:, int(np.argmax(np.abs(lam)))]
+        w = (dB @ v) @ v
+        nw = float(np.linalg.norm(w))
+        if not nw > best * (1.0 + 1e-12):
+            break
+        best, best_e = nw, w / nw
+        e = best_e
+    return best, best_e
+
+
+def _phi_mid(D: Sequence[arb_mat]) -> float:
+    """φ of the midpoint tensor in floating point (a guide, not a bound)."""
+    mid = np.array([[[float(D[i][a, b].mid()) for b in range(3)] for a in range(3)] for i in range(3)])
+    return float(phi_unit(mid)[0][0])
+
+
+def _phi_ub(
+    D: Sequence[arb_mat], target: float, guide: float | None = None, mv: tuple | None = None
+) -> float:
+    """Upper bound of ``φ = max_{‖e‖=1} ‖Σ e_i D_i‖`` over the ball tensor ``D``.
+
+    Refines the covering of the sphere (see the module docstring) only until the bound is
+    at most ``target`` or :data:`_PHI_CELLS` cells have been evaluated. ``guide`` (an
+    estimate of φ inside the box) decides whether refining can pay off. ``mv`` =
+    ``(centres, slopes, steps)``, when given, says that every ``D_i`` of the box also lies
+    in ``centres_i + Σ_n slopes_i[n] steps_n``: each cell's norm is then bounded through
+    :func:`_eig_bounds_mv`, whose eigenvalue enclosure is tight to first order (its width is
+    the first-order change of the eigenvalues, not the norm of the entries' radii).
+    """
+    coarse = _phi_frobenius(D)
+    if coarse <= target:
+        return coarse
+    # The covering cannot beat φ of the midpoint plus part of the radius: when that already
+    # exceeds the target the box must be split anyway, so the refinement is skipped (this
+    # only saves time; the bound returned is valid either way).
+    rad = math.sqrt(sum(float(D[i][a, b].rad()) ** 2 for i in range(3) for a in range(3) for b in range(3)))
+    if (_phi_mid(D) if guide is None else guide) + 0.5 * rad > target:
+        return coarse
+
+    def cell_bound(face: int, u0: float, u1: float, v0: float, v1: float) -> float:
+        uc, vc = 0.5 * (u0 + u1), 0.5 * (v0 + v1)  # dyadic: exact
+        c = [0.0, 0.0, 0.0]
+        c[face], c[(face + 1) % 3], c[(face + 2) % 3] = 1.0, uc, vc
+        L = D[0] * c[0] + D[1] * c[1] + D[2] * c[2]
+        norm_c = (arb(1) + arb(uc) * uc + arb(vc) * vc).sqrt()
+        half_diag_sq = (arb(u1 - u0) * (u1 - u0) + arb(v1 - v0) * (v1 - v0)) / 4
+        cos_delta = 1 - half_diag_sq / 2  # chord ≤ half-diagonal on the face plane (|a| ≥ 1)
+        if not cos_delta > 0:
+            return math.inf
+        norm = _norm_ub(L)
+        if mv is not None and up(arb(norm) / (norm_c * cos_delta)) > target:
+            # the first-order form only where the direct bound does not already suffice
+            cen, sl, st = mv
+            Lc = cen[0] * c[0] + cen[1] * c[1] + cen[2] * c[2]
+            Ls = [sl[0][n] * c[0] + sl[1][n] * c[1] + sl[2][n] * c[2] for n in range(len(st))]
+            lo, hi = _eig_bounds_mv(L, Lc, Ls, st, direct=False)
+            norm = min(norm, max(hi, -lo))
+        return up(arb(norm) / (norm_c * cos_delta))
+
+    heap: list[tuple[float, int, tuple[int, float, float, float, float]]] = []
+    count = 0
+    for f in range(3):
+        for u0, u1 in ((-1.0, 0.0), (0.0, 1.0)):
+            for v0, v1 in ((-1.0, 0.0), (0.0, 1.0)):
+                b = cell_bound(f, u0, u1, v0, v1)
+                count += 1
+                heapq.heappush(heap, (-b, count, (f, u0, u1, v0, v1)))
+    while count < _PHI_CELLS and -heap[0][0] > target:
+        _, _, (f, u0, u1, v0, v1) = heapq.heappop(heap)
+        um, vm = 0.5 * (u0 + u1), 0.5 * (v0 + v1)
+        for a0, a1 in ((u0, um), (um, u1)):
+            for b0, b1 in ((v0, vm), (vm, v1)):
+                count += 1
+                heapq.heappush(heap, (-cell_bound(f, a0, a1, b0, b1), count, (f, a0, a1, b0, b1)))
+    return min(coarse, -heap[0][0])
+
+
+# --------------------------------------------------------------------------- plants
+@dataclass(frozen=True, eq=False)
+class _Enclosure:
+    """Ball enclosures over one workspace box (and at its centre)."""
+
+    B: arb_mat
+    D: tuple[arb_mat, arb_mat, arb_mat]
+    J: arb_mat
+    q_centre: np.ndarray  # float, for reports and attained values
+    B_mv: tuple | None = None  # (centre, slopes, steps): B ∈ centre + Σ slopes_n steps_n
+    J_mv: tuple | None = None
+    pencil: tuple | None = None  # second-order forms (J, B_Q) for _pencil_bounds
+    maps_inside: bool = False  # fk of the whole box is proved to lie in W
+    D_mv: tuple | None = None  # (centres, slopes, steps): D_i ∈ centres_i + Σ slopes_i[n] steps_n
+
+
+def _intersect(A: arb_mat, B: arb_mat) -> arb_mat:
+    n, m = A.nrows(), A.ncols()
+    out = arb_mat(n, m)
+    for i in range(n):
+        for j in range(m):
+            a, b = A[i, j], B[i, j]
+            out[i, j] = a.intersection(b) if a.overlaps(b) else a
+    return out
+
+
+def _operational(J: arb_mat, M: arb_mat, dJ, dM) -> tuple[arb_mat, arb_mat, tuple[arb_mat, ...]]:  # noqa: ANN001
+    """``J^{-1}``, ``B`` (3a) and ``∂B/∂x_i`` (the formula of :mod:`lyapforce.plant.robots`).
+
+    The arguments are ball matrices, or second-order forms (:class:`lyapforce.plant.intervals.QMat`)
+    over a joint box, as :meth:`_ChainPlant.enclose` passes them; the results are of the same
+    kind. Raises ZeroDivisionError if some matrix in ``J`` may be singular.
+    """
+    Jinv = J.inv()
+    Jit = Jinv.transpose()
+    B = Jit * M * Jinv
+    D = []
+    for i in range(3):
+        dJx = dJ[0] * Jinv[0, i] + dJ[1] * Jinv[1, i] + dJ[2] * Jinv[2, i]
+        dMx = dM[0] * Jinv[0, i] + dM[1] * Jinv[1, i] + dM[2] * Jinv[2, i]
+        K = B * dJx * Jinv
+        D.append(Jit * dMx * Jinv - K - K.transpose())
+    return Jinv, B, tuple(D)
+
+
+class _ChainPlant:
+    """A Pinocchio 3-joint arm on one IK branch, searched in joint space.
+
+    The search runs over joint boxes inside ``Q0``, a box proved to contain the branch's
+    whole image ``q_b(W)``: it holds the branch solution at the workspace centre, and the
+    forward kinematics of its six faces misses the workspace (proved face piece by face
+    piece), so the continuous ``q_b`` over the connected ``W`` cannot leave it. Joint boxes
+    whose forward-kinematics enclosure misses the workspace are discarded; the others may
+    include some configurations outside the workspace, which only makes the bounds safer.
+    """
+
+    coordinates = "joint"
+
+    def __init__(self, robot: PinocchioRobot, branch: str, lo: np.ndarray, hi: np.ndarray) -> None:
+        self.robot = robot
+        self.branch = branch
+        self.ev = ChainEvaluator(chain_from_pinocchio(robot.model, robot.frame_id))
+        self.w_lo, self.w_hi = lo, hi
+        atol = tol_mod.JOINT_LIMIT_ATOL
+        self.q_lo = robot.q_lower - atol
+        self.q_hi = robot.q_upper + atol
+        self.face_pieces = 0
+        self.seed: np.ndarray | None = None  # q* of the reachability proof, set by root_boxes
+        self.face_hit: tuple | None = None  # (joint, q, x) of the last face point found inside W
+
+    # -- the initial joint box
+    def _ik(self, x: np.ndarray, q_guess: np.ndarray | None) -> np.ndarray:
+        try:
+            return self.robot.ik(x, branch=self.branch, q_guess=q_guess)
+        except RobotModelError as exc:
+            raise ProofCoverageError(
+                f"the box cannot be covered on the {self.branch!r} branch: {exc}"
+            ) from None
+
+    def _image_hull(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Hull of the branch's IK solutions on a 5×5×5 grid of the box (a guide only).
+
+        Only the centre's solution is required (it is the seed ``q*`` of the reachability
+        proof); a grid point where the IK finds no solution on the branch is left out of the
+        hull, since whether the box is reachable is decided by the proof, not by the grid.
+        """
+        lo, hi = self.w_lo, self.w_hi
+        centre = 0.5 * (lo + hi)
+        q_c = self._ik(centre, None)
+        axes = [np.linspace(lo[i], hi[i], 5) for i in range(3)]
+        pts = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+        order = np.argsort(np.linalg.norm((pts - centre) / np.where(hi > lo, hi - lo, 1.0), axis=1))
+        xs, qs = [centre], [q_c]
+        for p in pts[order]:
+            near = int(np.argmin(np.sum((np.array(xs) - p) ** 2, axis=1)))
+            # Newton from the nearest solution only (no restarts from the branch's seeds,
+            # which cost ~0.1 s a point where there is no solution)
+            q = self.robot._newton(p, qs[near])
+            q = None if q is None else self.robot._wrap(q)
+            if q is None or not self.robot._branch_ok(q, self.branch):
+                continue
+            qs.append(q)
+            xs.append(p)
+        Qs = np.array(qs)
+        return q_c, Qs.min(axis=0), Qs.max(axis=0)
+
+    def seed_inside(self, q: np.ndarray) -> bool:
+        """Hypothesis (iii) of the reachability proof: ``fk(q)`` lies in the interior of W
+        (proved in ball arithmetic at the exact float ``q``)."""
+        p = self.ev.fk([arb(float(v)) for v in q])
+        return all(down(p[i]) > self.w_lo[i] and up(p[i]) < self.w_hi[i] for i in range(3))
+
+    def _misses(self, Q: list[arb]) -> bool:
+        """True if the forward kinematics of the joint box certainly misses the workspace."""
+        p = self._position(Q)
+        return any(
+            not (up(p[i]) >= self.w_lo[i] and down(p[i]) <= self.w_hi[i]) for i in range(3)
+        )
+
+    def _position(self, Q: list[arb]) -> list[arb]:
+        """fk over Q: the naive enclosure met with the mean-value form about the midpoint."""
+        qt = [arb(float(v.mid())) for v in Q]
+        kt = self.ev.evaluate(qt, derivatives=False, inertia=False)
+        kq = self.ev.evaluate(Q, derivatives=False, inertia=False)
+        dq = [Q[k] - qt[k] for k in range(3)]
+        out = []
+        for i in range(3):
+            mv = kt.p[i] + kq.J[i, 0] * dq[0] + kq.J[i, 1] * dq[1] + kq.J[i, 2] * dq[2]
+            out.append(mv.intersection(kq.p[i]) if mv.overlaps(kq.p[i]) else kq.p[i])
+        return out
+
+    def _face_clear(self, k: int, value: float, lo: np.ndarray, hi: np.ndarray, deadline: float) -> bool:
+        """Prove that fk({q_k = value} × the other two ranges) misses the workspace."""
+        stack = [(lo.copy(), hi.copy())]
+        others = [i for i in range(3) if i != k]
+        min_w = 1e-6 * float(np.max(hi - lo))
+        while stack:
+            a, b = stack.pop()
+            a[k] = b[k] = value
+            self.face_pieces += 1
+            if self._misses([hull(a[i], b[i]) for i in range(3)]):
+                continue
+            # A piece whose centre maps into W disproves the face (up to rounding): stop
+            # bisecting, a wider margin may still succeed.
+            q_mid = 0.5 * (a + b)
+            x_mid = self.robot.fk(q_mid)
+            if np.all(x_mid > self.w_lo) and np.all(x_mid < self.w_hi):
+                self.face_hit = (k, q_mid, x_mid)
+                return False
+            j = max(others, key=lambda i: b[i] - a[i])
+            if b[j] - a[j] < min_w or time.perf_counter() > deadline:
+                return False
+            m = 0.5 * (a[j] + b[j])
+            b1, a2 = b.copy(), a.copy()
+            b1[j], a2[j] = m, m
+            stack.append((a, b1))
+            stack.append((a2, b))
+        return True
+
+    def root_boxes(self, deadline: float) -> list[tuple[np.ndarray, np.ndarray]]:
+        """``[Q0]``: a joint box whose six faces map outside W (hypothesis (i) of the
+        reachability proof), holding a seed ``q*`` with ``fk(q*)`` in the interior of W
+        (hypothesis (iii)); see the module docstring."""
+        q_c, qmin, qmax = self._image_hull()
+        if not self.seed_inside(q_c):
+            raise ProofCoverageError(
+                f"{self.robot.name}: the {self.branch!r} branch's IK solution q = {_fmt(q_c)} at "
+                "the box centre could not be proved (ball arithmetic) to map inside the box, so "
+                "the box cannot be proved reachable on the branch. Check the box (is it flat, or "
+                "the IK inaccurate there?)."
+            )
+        span = qmax - qmin
+        for margin in (0.25, 0.6, 1.5):
+            lo = np.maximum(qmin - margin * span - 0.02, self.q_lo)
+            hi = np.minimum(qmax + margin * span + 0.02, self.q_hi)
+            ok = True
+            for k in range(3):
+                for v in (lo[k], hi[k]):
+                    if not self._face_clear(k, float(v), lo, hi, deadline):
+                        ok = False
+                        break
+                if not ok:
+                    break
+            if ok and np.all(q_c >= lo) and np.all(q_c <= hi):
+                self.seed = q_c
+                return [(lo, hi)]
+            if time.perf_counter() > deadline:
+                break
+        hit = ""
+        if self.face_hit is not None:
+            k, qh, xh = self.face_hit
+            hit = (f" (the face of joint {k + 1} at q = {_fmt(qh)} maps to x = {_fmt(xh)} m, inside "
+                   "the box)")
+        raise ProofCoverageError(
+            f"{self.robot.name}: could not prove a joint box around the {self.branch!r} branch's "
+            f"solution q = {_fmt(q_c)} whose faces all map outside the box{hit}, so neither the "
+            "branch's image nor the reachability of every point on the branch can be proved: part "
+            "of the box may be out of the arm's reach on the branch, or the branch comes close to "
+            "a joint limit or to another branch there. Shrink or move the box."
+        )
+
+    def centre(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        q = 0.5 * (lo + hi)
+        x = self.robot.fk(q)
+        inside = bool(np.all(x >= self.w_lo) and np.all(x <= self.w_hi))
+        return q, x, inside
+
+    def contract(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Shrink the joint box to a box holding all its configurations that map into W.
+
+        One preconditioned Gauss-Seidel pass on ``fk(q) = fk(q_c) + J(ξ)(q − q_c) ∈ W``:
+        with ``Y ≈ J(q_c)^{-1}``, ``A = Y J(Q)`` and ``b = Y (W − fk(q_c))``, every such q
+        satisfies ``A' dq = b'`` for some ``A' ∈ A``, ``b' ∈ b`` (``dq = q − q_c``), so
+        ``dq_k ∈ (b_k − Σ_{j≠k} A_kj dq_j) / A_kk`` whenever ``A_kk`` excludes 0.
+        None when the box holds no such configuration.
+        """
+        Q = [hull(lo[i], hi[i]) for i in range(3)]
+        qc = 0.5 * (lo + hi)
+        kq = self.ev.evaluate(Q, derivatives=False, inertia=False)
+        pc = self.ev.fk([arb(float(v)) for v in qc])
+        Jm = np.array([[float(kq.J[i, j].mid()) for j in range(3)] for i in range(3)])
+        try:
+            Yf = np.linalg.inv(Jm)
+        except np.linalg.LinAlgError:
+            return lo, hi
+        if not np.all(np.isfinite(Yf)):
+            return lo, hi
+        Y = arb_mat([[float(v) for v in row] for row in Yf])
+        A = Y * kq.J
+        r = [hull(self.w_lo[i], self.w_hi[i]) - pc[i] for i in range(3)]
+        b = [Y[k, 0] * r[0] + Y[k, 1] * r[1] + Y[k, 2] * r[2] for k in range(3)]
+        dq = [Q[k] - float(qc[k]) for k in range(3)]
+        for k in range(3):
+            if A[k, k].contains(0):
+                continue
+            rest = b[k]
+            for j in range(3):
+                if j != k:
+                    rest = rest - A[k, j] * dq[j]
+            cand = rest / A[k, k]
+            if not cand.overlaps(dq[k]):
+                return None
+            dq[k] = cand.intersection(dq[k])
+        new_lo = np.array([max(lo[k], down(dq[k] + float(qc[k]))) for k in range(3)])
+        new_hi = np.array([min(hi[k], up(dq[k] + float(qc[k]))) for k in range(3)])
+        if np.any(new_lo > new_hi):
+            return None
+        return new_lo, new_hi
+
+    def enclose(self, lo: np.ndarray, hi: np.ndarray) -> _Enclosure | str | None:
+        """Enclosures over the joint box, ``"outside"`` if it misses the workspace, None if
+        some Jacobian in it may be singular.
+
+        Everything is evaluated in second-order forms over the box
+        (:class:`lyapforce.plant.intervals.QMat`, see the module docstring): the enclosures of
+        ``p``, ``J``, ``B``, ``D`` are those forms' ranges, and ``B_mv``/``J_mv`` keep their
+        exact linear parts for the eigenvalue and singular-value bounds.
+        """
+        Q = [hull(lo[i], hi[i]) for i in range(3)]
+        qc = 0.5 * (lo + hi)
+        Qc = [arb(float(v)) for v in qc]
+        kin = self.ev.evaluate(QMat.variables(Qc, Q))
+        inside = True
+        for i in range(3):
+            p = kin.p[i].enclosure()
+            if not (up(p) >= self.w_lo[i] and down(p) <= self.w_hi[i]):
+                return "outside"
+            inside = inside and down(p) >= self.w_lo[i] and up(p) <= self.w_hi[i]
+        Jf, Mf = kin.J, kin.M
+        try:
+            Jinv, Bf, Df = _operational(Jf, Mf, kin.dJ, kin.dM)
+        except ZeroDivisionError:
+            return None
+        dq = Jf.dq
+        J = Jf.enclosure()
+        pencil = (Jf, Mf)
+        return _Enclosure(
+            B=Bf.enclosure(), D=tuple(d.enclosure() for d in Df), J=J, q_centre=qc,
+            maps_inside=inside, B_mv=(Bf.mv_centre(), Bf.l, dq), J_mv=(Jf.mv_centre(), Jf.l, dq),
+            D_mv=(tuple(d.mv_centre() for d in Df), tuple(d.l for d in Df), dq),
+            pencil=pencil,
+        )
+
+    def split_weights(self, enc: _Enclosure | None, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Edge lengths weighted by how far each joint moves the operational point."""
+        if enc is None:
+            return hi - lo
+        Jm = np.array([[float(enc.J[i, j].mid()) for j in range(3)] for i in range(3)])
+        return (hi - lo) * (np.linalg.norm(Jm, axis=0) + 1e-3)
+
+
+class _PointPlant:
+    """The analytic point model (``q = x``, ``J = I``): enclosures directly in x."""
+
+    coordinates = "operational"
+
+    def __init__(self, robot: PointRobot, lo: np.ndarray, hi: np.ndarray) -> None:
+        self.robot = robot
+        self.m = [arb(float(v)) for v in robot.masses]
+        self.w = robot.weights
+        self.s = robot.center
+        self.w_lo, self.w_hi = lo, hi
+        self.face_pieces = 0
+
+    def root_boxes(self, deadline: float) -> list[tuple[np.ndarray, np.ndarray]]:
+        return [(self.w_lo.copy(), self.w_hi.copy())]
+
+    def centre(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        x = 0.5 * (lo + hi)
+        return x, x, True
+
+    def split_weights(self, enc: _Enclosure | None, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        return hi - lo
+
+    def contract(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return lo, hi
+
+    def _B(self, t: list[arb], t2: list[arb]) -> arb_mat:
+        B = arb_mat(3, 3)
+        for j in range(3):
+            B[j, j] = self.m[j] + sum((t2[i] * float(self.w[j, i]) for i in range(3)), arb(0))
+        return B
+
+    def enclose(self, lo: np.ndarray, hi: np.ndarray) -> _Enclosure:
+        t = [hull(lo[i], hi[i]) - float(self.s[i]) for i in range(3)]
+        t2 = []
+        for v in t:  # (x_i − s_i)² over the interval, without the dependency of v·v
+            a, b = down(v), up(v)
+            hi2 = arb(max(abs(a), abs(b))) * max(abs(a), abs(b))
+            lo2 = arb(0) if a <= 0.0 <= b else arb(min(abs(a), abs(b))) * min(abs(a), abs(b))
+            t2.append(lo2.union(hi2))
+        D = []
+        for i in range(3):
+            Di = arb_mat(3, 3)
+            for j in range(3):
+                Di[j, j] = t[i] * (2.0 * float(self.w[j, i]))
+            D.append(Di)
+        xc = 0.5 * (lo + hi)
+        tc = [arb(float(xc[i])) - float(self.s[i]) for i in range(3)]
+        Bc = self._B(tc, [v * v for v in tc])
+        B_mv = Bc
+        for i in range(3):
+            B_mv = B_mv + D[i] * (arb(float(lo[i])) - float(xc[i])).union(arb(float(hi[i])) - float(xc[i]))
+        B = _intersect(self._B(t, t2), B_mv)
+        J = arb_mat([[1, 0, 0], [0, 1, 0], [0, 0, 1]])
+        steps = [(arb(float(lo[i])) - float(xc[i])).union(arb(float(hi[i])) - float(xc[i])) for i in range(3)]
+        return _Enclosure(
+            B=B, D=tuple(D), J=J, q_centre=xc, B_mv=(Bc, D, steps),  # type: ignore[arg-type]
+        )
+
+
+# --------------------------------------------------------------------------- branch and bound
+@dataclass(eq=False)
+class _Box:
+    lo: np.ndarray
+    hi: np.ndarray
+    enc: _Enclosure | None = None
+    lam_min: float = -math.inf
+    lam_max: float = math.inf
+    phi: float = math.inf  # per unit e (times e_max for Φ)
+    sigma: float = -math.inf
+    phi_centre: float = math.nan  # φ at the centre (floating point; a guide only)
+    sigma_centre: float = math.nan  # σ_min(J) at the centre, when it maps into the workspace
+    maps_inside: bool = False  # a parent's fk enclosure lies in W (so does this box's image)
+    phi_dir: np.ndarray | None = None  # unit e maximising φ at the (parent's) centre, a guide
+    centre_inside: bool = False  # the centre maps into the workspace
+    dB_centre: np.ndarray | None = None  # ∂B/∂x at the centre (floating point), for phi_centre
+
+
+class _Attained:
+    """The most extreme values found at actual points (sampled estimate and box centres)."""
+
+    def __init__(self) -> None:
+        self.lam_min = math.inf
+        self.lam_max = 0.0
+        self.phi = 0.0  # per unit e
+        self.sigma = math.inf
+
+    def update(self, lam_min: float, lam_max: float, phi: float, sigma: float) -> None:
+        self.lam_min = min(self.lam_min, lam_min)
+        self.lam_max = max(self.lam_max, lam_max)
+        self.phi = max(self.phi, phi)
+        self.sigma = min(self.sigma, sigma)
+
+    @property
+    def known(self) -> bool:
+        return math.isfinite(self.lam_min) and self.lam_max > 0 and math.isfinite(self.sigma)
+
+
+def _excess(b: _Box, a: _Attained, tol: float) -> float:
+    """How far the box's bounds are from the tolerance (<= 0: done).
+
+    The gap target applies to λ_m, λ_M and Φ, the plant bounds the certificate and the
+    analyses use. σ_min(J) must be proved positive on the box (no singularity; the covering
+    argument of reachability needs it), and its proven value is reported with its gap, but
+    the search does not refine a box for σ alone.
+    """
+    if b.enc is None or b.sigma <= 0.0 or not a.known:
+        return math.inf
+    return max(
+        (a.lam_min - b.lam_min) / a.lam_min,
+        (b.lam_max - a.lam_max) / a.lam_max,
+        (b.phi - a.phi) / a.phi if a.phi > 0 else (0.0 if b.phi <= 0 else math.inf),
+    ) - tol
+
+
+def _check_tol(tol: float) -> float:
+    t = float(tol)
+    if not math.isfinite(t) or t <= 0.0:
+        raise SpecError("tol", f"the relative gap target must be a number > 0 (e.g. 0.05), got {tol!r}.")
+    return t
+
+
+def proven_bounds(
+    robot: Robot,
+    workspace: Workspace,
+    *,
+    branch: str | None = None,
+    e_max: float | None = None,
+    x_inf: Sequence[float] | None = None,
+    tol: float = DEFAULT_TOL,
+    max_boxes: int = DEFAULT_MAX_BOXES,
+    time_limit: float = DEFAULT_TIME_LIMIT,
+    sampled: BoundsResult | None = None,
+    run_sampled: bool = True,
+    workers: int | None = None,
+    attained: Sequence[float] | None = None,
+) -> ProvenBounds:
+    """Prove λ_m, λ_M (37), Φ (28) and a lower bound of σ_min(J) over ``workspace``.
+
+    Parameters
+    ----------
+    robot : Robot
+        A :class:`~lyapforce.plant.robots.PinocchioRobot` (any 3-joint model) or the analytic
+        :class:`~lyapforce.plant.robots.PointRobot`.
+    workspace : Workspace
+        The box in the base frame, m.
+    branch : str, optional
+        IK branch, as :meth:`lyapforce.plant.robots.Robot.ik` names it (default
+        ``workspace.branch``). ``"worst"`` proves every branch that reaches the whole box,
+        as :func:`lyapforce.plant.bounds.compute_bounds` defines it (found by the IK at the box
+        centre; a branch the sampled estimate finds out of reach at a point of the box is left
+        out, and said so), each proved to reach every point of it, and returns the worst case
+        (smallest λ_m and σ_min(J), largest λ_M and Φ), with the per-branch results (each with
+        its own attained values and gaps) in ``branches``.
+    e_max : float, optional
+        Error radius of (28), m (default ``workspace.e_max``); ``Φ = e_max φ``.
+    x_inf : (3,) array, optional
+        Equilibrium position, m: checks that the error ball ``‖x − x_inf‖ ≤ e_max`` lies
+        inside the box (the bounds only cover the motion while it does).
+    tol : float
+        Relative gap target (> 0) between each proven bound of λ_m, λ_M and Φ and the best
+        attained value; σ_min(J) is proved positive and reported with its gap, not refined to it.
+    max_boxes : int
+        Budget: boxes evaluated.
+    time_limit : float
+        Budget: wall-clock seconds (the sampled estimate included).
+    sampled : BoundsResult, optional
+        A sampled estimate on the same box and branch to compare with (computed with
+        :func:`lyapforce.plant.bounds.compute_bounds` when omitted and ``run_sampled``).
+    run_sampled : bool
+        Run the sampled estimate when none is given (it only guides the search).
+    workers : int, optional
+        For ``branch="worst"``: processes proving the branches side by side (forked from this
+        one; default: one per branch; 1: one after the other here). Side by side, each branch
+        gets ``workers / branches`` of the time budget and ``1 / branches`` of the box budget,
+        and all end by the one deadline.
+    attained : sequence of 4 floats, optional
+        ``(λ_m, λ_M, φ, σ_min(J))`` attained elsewhere (kg, kg, kg/m, m/rad; φ = Φ/e_max),
+        which the search's stopping rule counts as attained: for ``branch="worst"`` each
+        branch is given the worst case's sampled extremes, so that a branch that does not set
+        the worst case stops as soon as its bounds are within ``tol`` of the worst case's
+        (its own gaps may stay larger). Only the stopping rule uses them; no bound rests on them.
+
+    Returns
+    -------
+    ProvenBounds
+        ``kind = "proven"``.
+
+    Raises
+    ------
+    SpecError
+        ``tol <= 0``, a bad budget, or an error ball that leaves the box.
+    ProofCoverageError
+        Part of the box is unreachable on the branch, or its image in joint space could
+        not be enclosed (near a joint limit or another branch).
+    ProofSingularError
+        σ_min(J) cannot be bounded away from 0 (names the point and σ there).
+    ProofBudgetError
+        A budget ran out first; ``.partial`` holds the (valid) bounds proved so far.
+    """
+    t0 = time.perf_counter()
+    tol = _check_tol(tol)
+    if isinstance(max_boxes, bool) or not isinstance(max_boxes, (int, np.integer)) or max_boxes < 1:
+        raise SpecError("max_boxes", f"must be an integer >= 1, got {max_boxes!r}.")
+    if isinstance(time_limit, bool) or not isinstance(time_limit, (int, float)) or not time_limit > 0:
+        raise SpecError("time_limit", f"must be a number of seconds > 0, got {time_limit!r}.")
+    if not isinstance(workspace, Workspace):
+        raise SpecError("workspace", f"expected a Workspace, got {type(workspace).__name__}.")
+    br = workspace.branch if branch is None else str(branch)
+    em = workspace.e_max if e_max is None else float(e_max)
+    ws = dataclasses.replace(workspace, branch=br, e_max=em)
+    lo = np.asarray(ws.lower, dtype=float)
+    hi = np.asarray(ws.upper, dtype=float)
+    ball_inside: bool | None = None
+    xi: Vec3 | None = None
+    if x_inf is not None:
+        xv = np.asarray(x_inf, dtype=float)
+        if xv.shape != (3,) or not np.all(np.isfinite(xv)):
+            raise SpecError("x_inf", f"expected three finite coordinates (m), got {x_inf!r}.")
+        xi = tuple(float(v) for v in xv)  # type: ignore[assignment]
+        ball_inside = ws.ball_overshoot(xi) <= 0.0
+        if not ball_inside:
+            raise SpecError(
+                "x_inf",
+                f"the error ball ‖x − x∞‖ ≤ e_max = {em:g} m around x∞ = {list(xi)} m leaves "
+                f"the box {list(ws.lower)} .. {list(ws.upper)} m, so bounds over the box do not cover "
+                "the motion; enlarge the box or lower e_max.",
+            )
+
+    if br == WORST and isinstance(robot, PinocchioRobot):
+        return _worst_over_branches(
+            robot, ws, em=em, x_inf=x_inf, tol=tol, max_boxes=max_boxes, t0=t0,
+            time_limit=float(time_limit), run_sampled=run_sampled, workers=workers,
+        )
+    if isinstance(robot, PointRobot):
+        plant: _ChainPlant | _PointPlant = _PointPlant(robot, lo, hi)
+    elif isinstance(robot, PinocchioRobot):
+        plant = _ChainPlant(robot, br, lo, hi)
+    else:
+        raise RobotModelError(
+            f"proven bounds need a Pinocchio model or the point model, got {type(robot).__name__}."
+        )
+
+    notes: list[str] = []
+    # ``att`` is what the stopping rule counts as attained (``attained`` included); ``own`` is
+    # what this branch itself attained (its sampled estimate and box centres), which the
+    # result reports with its gaps.
+    att, own = _Attained(), _Attained()
+    if sampled is None and run_sampled:
+        try:
+            sampled = compute_bounds(robot, ws, show_progress=False)
+        except SingularWorkspaceError as exc:
+            notes.append(f"the sampled estimate refused the box ({exc}); compared with box centres only")
+            sampled = None
+    if sampled is not None:
+        # raw attained values (before any safety factor), φ per unit error
+        s_em = sampled.workspace.e_max if sampled.workspace is not None else em
+        sf = sampled.safety_factor
+        seen = (
+            sampled.lambda_min_at.value if sampled.lambda_min_at is not None
+            else (sampled.lambda_min * sf if sampled.lambda_min is not None else math.inf),
+            sampled.lambda_max_at.value if sampled.lambda_max_at is not None else sampled.lambda_max / sf,
+            (sampled.phi_at.value if sampled.phi_at is not None else sampled.phi / sf) / s_em,
+            sampled.sigma_min_J if sampled.sigma_min_J is not None else math.inf,
+        )
+        att.update(*seen)
+        own.update(*seen)
+
+    if attained is not None:
+        floor = [float(v) for v in attained]
+        if len(floor) != 4 or not all(math.isfinite(v) and v > 0 for v in floor):
+            raise SpecError("attained", f"expected four finite values > 0, got {attained!r}.")
+        att.update(*floor)
+
+    deadline = t0 + float(time_limit)
+    roots = plant.root_boxes(deadline)
+    extent = np.max(np.abs(roots[0][1] - roots[0][0]))
+    min_width = _MIN_WIDTH_RTOL * max(float(extent), 1e-3)
+    count = 0
+
+    def attain(b: _Box) -> None:
+        """Record the plant's values at the box centre (as attained when it lies in the workspace).
+
+        φ at the centre (a 1 ms floating-point search) is left to :func:`attain_phi`, which is
+        called only when the box's φ bound exceeds the attained φ: otherwise the centre's φ
+        (at most the bound) could not raise it.
+        """
+        q, _x, inside = plant.centre(b.lo, b.hi)
+        try:
+            J, _Ji, Bf, dB, _ = robot._point_data(q)
+        except np.linalg.LinAlgError:
+            return
+        b.dB_centre = dB
+        if inside:
+            w = np.linalg.eigvalsh(Bf)
+            sg = float(np.linalg.svd(J, compute_uv=False)[-1])
+            b.sigma_centre = sg
+            b.centre_inside = True
+            att.update(float(w[0]), float(w[-1]), 0.0, sg)
+            own.update(float(w[0]), float(w[-1]), 0.0, sg)
+
+    def attain_phi(b: _Box) -> float:
+        """φ at the box centre (computed once), recorded as attained when the centre is in W."""
+        if math.isnan(b.phi_centre) and b.dB_centre is not None:
+            if b.phi_dir is None:
+                ph, e = phi_unit(b.dB_centre)
+                b.phi_centre, b.phi_dir = float(ph[0]), e[0]
+            else:  # ascent from the parent's maximising direction: ~15x cheaper
+                b.phi_centre, b.phi_dir = _phi_ascent(b.dB_centre, b.phi_dir)
+            if b.centre_inside:
+                att.phi = max(att.phi, b.phi_centre)
+                own.phi = max(own.phi, b.phi_centre)
+        return b.phi_centre
+
+    def evaluate(b: _Box) -> bool:
+        """Bound the box; False when it certainly misses the workspace."""
+        nonlocal count
+        count += 1
+        if not b.maps_inside:
+            # (inside a box whose whole image lies in W, the contraction has nothing to cut)
+            shrunk = plant.contract(b.lo, b.hi)
+            if shrunk is None:
+                return False
+            b.lo, b.hi = shrunk
+        enc = plant.enclose(b.lo, b.hi)
+        if isinstance(enc, str):
+            return False
+        b.enc = enc
+        attain(b)
+        if enc is None:
+            sigma_check(b)
+            return True
+        if enc.B_mv is not None:
+            b.lam_min, b.lam_max = _eig_bounds_mv(enc.B, *enc.B_mv)
+        else:
+            b.lam_min, b.lam_max = _eig_bounds(enc.B)
+        b.sigma = _sigma_min_lb_mv(enc.J, *enc.J_mv) if enc.J_mv is not None else _sigma_min_lb(enc.J)
+        sigma_check(b)
+        # The sharper (costlier) bounds only where they can finish the box: a box whose
+        # σ_min(J) is not proved positive, or whose λ bounds stay outside the tolerance, is
+        # split anyway, and keeps the direct bounds (valid, only looser).
+        if b.sigma > 0.0 and enc.pencil is not None and enc.B_mv is not None:
+            targets = (att.lam_min * (1.0 - tol), att.lam_max * (1.0 + tol))
+            b.lam_min, b.lam_max = _pencil_bounds(enc.pencil, b.lam_min, b.lam_max, enc.B_mv[0], targets)
+        b.phi = _phi_frobenius(enc.D)
+        if b.phi > att.phi:
+            attain_phi(b)
+        target = att.phi * (1.0 + tol) if att.phi > 0 else 0.0
+        if b.phi <= target or not att.known or b.sigma <= 0.0:
+            return True
+        if max(
+            (att.lam_min - b.lam_min) / att.lam_min,
+            (b.lam_max - att.lam_max) / att.lam_max,
+            (att.sigma - b.sigma) / att.sigma,
+        ) > tol:
+            return True
+        guide = attain_phi(b)
+        if not math.isfinite(guide):
+            guide = _phi_mid(enc.D)
+        b.phi = min(b.phi, _phi_ub(enc.D, target, guide, enc.D_mv))
+        return True
+
+    def sigma_check(b: _Box) -> None:
+        # A box that reaches into the workspace at a point where σ_min(J) is below the
+        # threshold every bound of lyapforce refuses (and whose proven lower bound is not
+        # positive) touches or nears a singularity: refuse the box rather than search on.
+        if (b.enc is None or b.sigma <= 0.0) and b.sigma_centre < tol_mod.SIGMA_MIN_J_THRESHOLD:
+            raise refuse_singular(b)
+
+    def split(b: _Box) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        k = int(np.argmax(plant.split_weights(b.enc, b.lo, b.hi)))
+        mid = 0.5 * (b.lo[k] + b.hi[k])
+        hi1 = b.hi.copy()
+        hi1[k] = mid
+        lo2 = b.lo.copy()
+        lo2[k] = mid
+        return b.lo.copy(), hi1, lo2, b.hi.copy()
+
+    def partial(boxes: list[_Box]) -> ProvenBounds | None:
+        if not boxes or any(b.enc is None for b in boxes) or not att.known:
+            return None
+        return _result(boxes, own, robot, br, ws, em, tol, count, t0, sampled, xi, ball_inside,
+                       notes, plant)
+
+    def refuse_singular(b: _Box) -> ProofSingularError:
+        q, x, _ = plant.centre(b.lo, b.hi)
+        try:
+            s = float(np.linalg.svd(robot.jacobian(q), compute_uv=False)[-1])
+        except Exception:  # noqa: BLE001 - only for the message
+            s = float("nan")
+        return ProofSingularError(
+            f"{robot.name}: sigma_min(J) could not be bounded away from 0 near x = {_fmt(x)} m, "
+            f"q = {_fmt(q)} (sigma_min(J) = {s:.3g} m/rad there, proven lower bound "
+            f"{b.sigma:.3g}): the box touches or nears a singularity, where B(x) is unbounded. "
+            "Shrink the box or move it away from that point.",
+            x=tuple(float(v) for v in x),  # type: ignore[arg-type]
+            q=tuple(float(v) for v in q),  # type: ignore[arg-type]
+            sigma=s,
+        )
+
+    heap: list[tuple[float, int, _Box]] = []
+    serial = 0
+    pending = [_Box(a, b) for a, b in roots]
+    for b in pending:
+        if evaluate(b):
+            heap.append((0.0, serial, b))
+            serial += 1
+    heap = [(-_excess(b, att, tol), i, b) for _, i, b in heap]
+    heapq.heapify(heap)
+    done: list[_Box] = []
+    while heap:
+        _, _, b = heapq.heappop(heap)
+        ex = _excess(b, att, tol)
+        if ex <= 0.0:
+            done.append(b)
+            continue
+        if count >= max_boxes or time.perf_counter() > deadline:
+            rest = done + [b] + [e[2] for e in heap]
+            what = f"box budget ({max_boxes} boxes)" if count >= max_boxes else f"time limit ({time_limit:g} s)"
+            raise ProofBudgetError(
+                f"{robot.name}: the {what} ran out before every bound was within {100 * tol:g} % "
+                f"of the attained value; {BUDGET_HINT}.",
+                partial=partial(rest),
+            )
+        if float(np.max(b.hi - b.lo)) < min_width:
+            if b.enc is None or b.sigma <= 0.0:
+                raise refuse_singular(b)
+            rest = done + [b] + [e[2] for e in heap]
+            raise ProofBudgetError(
+                f"{robot.name}: boxes of {min_width:.2g} still leave a gap above {100 * tol:g} % "
+                f"near x = {_fmt(plant.centre(b.lo, b.hi)[1])} m; loosen tol.",
+                partial=partial(rest),
+            )
+        a1, b1, a2, b2 = split(b)
+        for clo, chi in ((a1, b1), (a2, b2)):
+            c = _Box(clo, chi, maps_inside=b.enc is not None and b.enc.maps_inside, phi_dir=b.phi_dir)
+            if evaluate(c):
+                serial += 1
+                heapq.heappush(heap, (-_excess(c, att, tol), serial, c))
+    if not done:
+        raise ProofCoverageError(f"{robot.name}: no joint box maps into the workspace; check the box.")
+    # Hypothesis (ii) of the reachability proof (module docstring): J is proved nonsingular on
+    # every kept joint box; the dropped boxes and the parts cut off by the contraction hold no
+    # configuration that maps into W. (A finished box always has σ > 0; checked, not assumed.)
+    for b in done:
+        if not (b.enc is not None and b.sigma > 0.0):
+            raise refuse_singular(b)
+    return _result(done, own, robot, br, ws, em, tol, count, t0, sampled, xi, ball_inside, notes, plant)
+
+
+def _branches_at(robot: PinocchioRobot, x: np.ndarray) -> list[str]:
+    """Named branches the robot's IK reaches at ``x``."""
+    if hasattr(robot, "ik_solutions"):
+        return list(robot.ik_solutions(x))
+    from lyapforce.plant.robots import BRANCHES
+
+    out = []
+    for b in BRANCHES:
+        if b in ("any", WORST):
+            continue
+        try:
+            robot.ik(x, branch=b)
+        except RobotModelError:
+            continue
+        out.append(b)
+    return out
+
+
+def _worst_over_branches(
+    robot: PinocchioRobot,
+    ws: Workspace,
+    *,
+    em: float,
+    x_inf: Sequence[float] | None,
+    tol: float,
+    max_boxes: int,
+    t0: float,
+    time_limit: float,
+    run_sampled: bool,
+    workers: int | None = None,
+) -> ProvenBounds:
+    """``branch="worst"``: prove each branch reachable at the box centre, keep the worst case."""
+    centre = 0.5 * (np.asarray(ws.lower, dtype=float) + np.asarray(ws.upper, dtype=float))
+    names = _branches_at(robot, centre)
+    if not names:
+        raise ProofCoverageError(
+            f"{robot.name}: no IK branch reaches the centre {_fmt(centre)} m of the box; move the box."
+        )
+    parts: list[ProvenBounds] = []
+
+    def not_proved(reason: str) -> ProofBudgetError:
+        # The worst case needs every branch: bounds of the branches done so far do not bound
+        # it, so no partial result is attached (the message lists them, by branch).
+        done = "; ".join(
+            f"{p.branch}: λ_m ≥ {p.lambda_min:.6g} kg, λ_M ≤ {p.lambda_max:.6g} kg, Φ ≤ {p.phi:.6g} kg"
+            for p in parts
+        ) or "none"
+        return ProofBudgetError(
+            f"{robot.name}: {reason} The worst case over the branches {', '.join(names)} is not "
+            f"proved (branches proved: {done}); {BUDGET_HINT}."
+        )
+
+    floor, unreachable = _worst_attained(robot, ws, em) if run_sampled else (None, ())
+    # The same worst case as the sampled estimate's: every branch that reaches the whole box
+    # (a branch with a sampled point out of reach is left out, and said so).
+    missed = [b for b in names if b in unreachable]
+    names = [b for b in names if b not in unreachable]
+    if not names:
+        raise ProofCoverageError(
+            f"{robot.name}: no IK branch reaches every point of the box {list(ws.lower)} .. "
+            f"{list(ws.upper)} m ({', '.join(missed)} miss sampled points); shrink or move the box."
+        )
+    n_workers = _branch_workers(workers, len(names))
+    budget_out: list[tuple[str, str, ProvenBounds | None]] = []
+    if n_workers > 1:
+        kw = {"e_max": em, "x_inf": x_inf, "tol": tol, "max_boxes": max(1, max_boxes // len(names)),
+              "run_sampled": run_sampled, "attained": floor}
+        for b, out in zip(names, _prove_branches_forked(robot, ws, names, kw, t0 + time_limit, n_workers),
+                          strict=True):
+            if isinstance(out, ProvenBounds):
+                parts.append(out)
+                continue
+            kind, message, extra, partial = out
+            if kind == "ProofBudgetError":
+                budget_out.append((b, message, partial))
+                continue
+            raise (ProofSingularError(message, **extra) if kind == "ProofSingularError"
+                   else ProofCoverageError(message))
+        if budget_out:
+            # Every branch ran to its end: when each one left valid bounds (proved, or the best
+            # proven so far), their worst case bounds the worst case — reported as partial.
+            partials = [p for _, _, p in budget_out]
+            best = "; ".join(
+                f"{b}: " + ("no proven bounds yet" if p is None else
+                            f"λ_m ≥ {p.lambda_min:.4g} kg, λ_M ≤ {p.lambda_max:.4g} kg, Φ ≤ {p.phi:.4g} kg "
+                            f"over {p.boxes} boxes")
+                for b, _, p in budget_out
+            )
+            err = not_proved(
+                f"the budget ran out on branch(es) {', '.join(b for b, _, _ in budget_out)} before every "
+                f"bound was within {100 * tol:g} % of the attained value (best so far, {best})."
+            )
+            if all(p is not None for p in partials):
+                combined = _worst_case(parts + partials, names, ws, t0, missed)  # type: ignore[operator]
+                order = {b: k for k, b in enumerate(names)}
+                combined = dataclasses.replace(
+                    combined, branches=tuple(sorted(combined.branches, key=lambda p: order[p.branch]))
+                )
+                err = ProofBudgetError(str(err), partial=combined)
+            raise err
+    for b in names if n_workers <= 1 else ():
+        left = time_limit - (time.perf_counter() - t0)
+        used = sum(p.boxes for p in parts)
+        if left <= 0 or used >= max_boxes:
+            raise not_proved(f"the budget ran out before branch {b}.")
+        try:
+            parts.append(
+                proven_bounds(
+                    robot, ws, branch=b, e_max=em, x_inf=x_inf, tol=tol, max_boxes=max_boxes - used,
+                    time_limit=left, run_sampled=run_sampled, attained=floor,
+                )
+            )
+        except ProofBudgetError as exc:
+            raise not_proved(f"branch {b}: {exc}") from None
+
+    return _worst_case(parts, names, ws, t0, missed)
+
+
+def _worst_attained(
+    robot: Robot, ws: Workspace, em: float
+) -> tuple[tuple[float, float, float, float] | None, tuple[str, ...]]:
+    """The worst case's sampled extremes ``(λ_m, λ_M, φ, σ_min)`` over every branch (None if refused).
+
+    The extremes are only a stopping rule for the branch proofs (see :func:`proven_bounds`'
+    ``attained``); second, the branches the estimate found not to reach the whole box.
+    """
+    try:
+        s = compute_bounds(robot, dataclasses.replace(ws, branch=WORST, e_max=em), show_progress=False)
+    except SingularWorkspaceError:  # UnreachableWorkspaceError included: no branch reaches it
+        return None, ()
+    vals = (s.lambda_min_at.value if s.lambda_min_at is not None else s.lambda_min,
+            s.lambda_max_at.value if s.lambda_max_at is not None else s.lambda_max,
+            (s.phi_at.value if s.phi_at is not None else s.phi) / em,
+            s.sigma_min_J)
+    if any(v is None or not (math.isfinite(v) and v > 0) for v in vals):
+        return None, s.unreachable_branches
+    return tuple(float(v) for v in vals), s.unreachable_branches  # type: ignore[return-value]
+
+
+def _worst_case(
+    parts: list[ProvenBounds], names: Sequence[str], ws: Workspace, t0: float,
+    missed: Sequence[str] = (),
+) -> ProvenBounds:
+    """The worst case over the branch results ``parts`` (one per branch of ``names``).
+
+    ``missed``: branches reached at the box centre that the sampled estimate found not to
+    reach the whole box, left out (as :func:`lyapforce.plant.bounds.compute_bounds` leaves them out).
+    """
+    missed_notes = (
+        [f"branches {', '.join(missed)} do not reach the whole box within the joint limits (a "
+         "sampled point of the box has no inverse-kinematics solution on them) and are left out "
+         "of the worst case"] if missed else []
+    )
+
+    def pick(key: str, worst: str) -> ProvenBounds:
+        f = min if worst == "min" else max
+        return f(parts, key=lambda p: getattr(p, key))
+
+    pm, pM, pp, ps = (
+        pick("lambda_min", "min"), pick("lambda_max", "max"), pick("phi", "max"), pick("sigma_min_J", "min")
+    )
+
+    def worst_sampled(key: str, f) -> float | None:  # noqa: ANN001
+        vals = [getattr(p, key) for p in parts]
+        return None if any(v is None for v in vals) else f(vals)
+
+    att = (
+        min(p.attained_lambda_min for p in parts), max(p.attained_lambda_max for p in parts),
+        max(p.attained_phi for p in parts), min(p.attained_sigma_min_J for p in parts),
+    )
+    return dataclasses.replace(
+        pm,
+        lambda_min=pm.lambda_min, lambda_max=pM.lambda_max, phi=pp.phi, sigma_min_J=ps.sigma_min_J,
+        attained_lambda_min=att[0], attained_lambda_max=att[1], attained_phi=att[2],
+        attained_sigma_min_J=att[3],
+        gap_lambda_min=abs(pm.lambda_min - att[0]) / att[0],
+        gap_lambda_max=abs(pM.lambda_max - att[1]) / att[1],
+        gap_phi=abs(pp.phi - att[2]) / att[2] if att[2] > 0 else 0.0,
+        gap_sigma_min_J=abs(ps.sigma_min_J - att[3]) / att[3],
+        sampled_lambda_min=worst_sampled("sampled_lambda_min", min),
+        sampled_lambda_max=worst_sampled("sampled_lambda_max", max),
+        sampled_phi=worst_sampled("sampled_phi", max),
+        sampled_sigma_min_J=worst_sampled("sampled_sigma_min_J", min),
+        branch=WORST,
+        workspace=dataclasses.replace(ws, branch=WORST),
+        boxes=sum(p.boxes for p in parts),
+        leaves=sum(p.leaves for p in parts),
+        seconds=time.perf_counter() - t0,
+        worst_boxes={
+            "lambda_min": pm.worst_boxes["lambda_min"], "lambda_max": pM.worst_boxes["lambda_max"],
+            "phi": pp.worst_boxes["phi"], "sigma_min_J": ps.worst_boxes["sigma_min_J"],
+        },
+        extreme_branches={"lambda_min": pm.branch, "lambda_max": pM.branch, "phi": pp.branch,
+                          "sigma_min_J": ps.branch},
+        face_pieces=sum(p.face_pieces for p in parts),
+        branches=tuple(parts),
+        notes=(
+            f"worst case over the branches {', '.join(names)}, every branch that reaches the whole "
+            "box (found by the inverse kinematics at the box centre, each proved to reach every "
+            f"point of the box): λ_m from {pm.branch}, λ_M from {pM.branch}, Φ from {pp.branch}, "
+            f"σ_min(J) from {ps.branch}",
+            *missed_notes,
+        ),
+    )
+
+
+def _branch_workers(workers: int | None, branches: int) -> int:
+    """Processes for proving ``branches`` branches (see :func:`proven_bounds`'s ``workers``)."""
+    import multiprocessing as mp
+
+    if "fork" not in mp.get_all_start_methods():
+        return 1
+    if workers is None:  # one per branch: those that stop early leave their CPU to the others
+        return max(1, branches)
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise SpecError("workers", f"must be an integer >= 1, got {workers!r}.")
+    return min(int(workers), branches)
+
+
+#: What to try when a proof runs out of budget (the command line names its flags instead).
+BUDGET_HINT = "raise max_boxes or time_limit, loosen tol, or shrink the box"
+
+
+def _prove_branch(
+    robot: Robot, branch: str, ws: Workspace, kw: dict, deadline: float, share: float
+) -> ProvenBounds | tuple:
+    """One branch's proof in a worker: the result, or ``(error class, message, extra, partial)``."""
+    left = min(deadline - time.perf_counter(), share)
+    if left <= 0:
+        return ("ProofBudgetError", "the time budget ran out before this branch started.", {}, None)
+    try:
+        return proven_bounds(robot, ws, branch=branch, time_limit=left, **kw)
+    except ProofError as exc:
+        extra = ({"x": exc.x, "q": exc.q, "sigma": exc.sigma}
+                 if isinstance(exc, ProofSingularError) else {})
+        return (type(exc).__name__, str(exc), extra, exc.partial)
+
+
+def _prove_branches_forked(
+    robot: Robot, ws: Workspace, names: Sequence[str], kw: dict, deadline: float, workers: int
+) -> list[ProvenBounds | tuple]:
+    """The branch proofs on ``workers`` forked processes (:mod:`lyapforce.runtime.forkmap`), in order."""
+    # Each branch gets its share of the time (workers × budget / branches), so that every one
+    # starts and, when the budget runs out, leaves its best bounds for the worst case. The
+    # workers inherit the arm; only the branch name goes to them.
+    share = (deadline - time.perf_counter()) * workers / len(names)
+    return fork_map(lambda b: _prove_branch(robot, b, ws, kw, deadline, share),
+                    [(b,) for b in names], workers=workers)
+
+
+def _fmt(v: np.ndarray | Sequence[float]) -> str:
+    return "(" + ", ".join(f"{float(c):.4g}" for c in v) + ")"
+
+
+def _result(
+    leaves: list[_Box],
+    att: _Attained,
+    robot: Robot,
+    branch: str,
+    ws: Workspace,
+    e_max: float,
+    tol: float,
+    count: int,
+    t0: float,
+    sampled: BoundsResult | None,
+    x_inf: Vec3 | None,
+    ball_inside: bool | None,
+    notes: list[str],
+    plant: _ChainPlant | _PointPlant,
+) -> ProvenBounds:
+    def corners(b: _Box) -> tuple[Vec3, Vec3]:
+        return tuple(float(v) for v in b.lo), tuple(float(v) for v in b.hi)  # type: ignore[return-value]
+
+    bm = min(leaves, key=lambda b: b.lam_min)
+    bM = max(leaves, key=lambda b: b.lam_max)
+    bp = max(leaves, key=lambda b: b.phi)
+    bs = min(leaves, key=lambda b: b.sigma)
+    lam_min, lam_max, phi_u, sig = bm.lam_min, bM.lam_max, bp.phi, bs.sigma
+    phi = up(arb(phi_u) * e_max)
+    att_phi = att.phi * e_max
+
+    def rel(a: float, b: float) -> float:
+        return abs(a - b) / abs(b) if b not in (0.0, math.inf) else math.inf
+
+    return ProvenBounds(
+        lambda_min=lam_min,
+        lambda_max=lam_max,
+        phi=phi,
+        sigma_min_J=sig,
+        attained_lambda_min=att.lam_min,
+        attained_lambda_max=att.lam_max,
+        attained_phi=att_phi,
+        attained_sigma_min_J=att.sigma,
+        gap_lambda_min=rel(lam_min, att.lam_min),
+        gap_lambda_max=rel(lam_max, att.lam_max),
+        gap_phi=rel(phi, att_phi) if att_phi > 0 else (0.0 if phi == 0 else math.inf),
+        gap_sigma_min_J=rel(sig, att.sigma),
+        robot=robot.name,
+        branch=branch,
+        workspace=ws,
+        e_max=e_max,
+        tol=tol,
+        boxes=count,
+        leaves=len(leaves),
+        seconds=time.perf_counter() - t0,
+        sampled_lambda_min=None if sampled is None else sampled.lambda_min,
+        sampled_lambda_max=None if sampled is None else sampled.lambda_max,
+        sampled_phi=None if sampled is None else sampled.phi,
+        sampled_sigma_min_J=None if sampled is None else sampled.sigma_min_J,
+        x_inf=x_inf,
+        error_ball_inside=ball_inside,
+        worst_boxes={
+            "lambda_min": corners(bm),
+            "lambda_max": corners(bM),
+            "phi": corners(bp),
+            "sigma_min_J": corners(bs),
+        },
+        extreme_branches={q: branch for q in ("lambda_min", "lambda_max", "phi", "sigma_min_J")},
+        coordinates=plant.coordinates,
+        face_pieces=plant.face_pieces,
+        notes=tuple(notes),
+    )

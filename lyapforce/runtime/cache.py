@@ -1,0 +1,237 @@
+"""A disk cache of deterministic results: the sampled inertia bounds of an arm over a box.
+
+The sampled bounds search (:func:`lyapforce.plant.bounds.compute_bounds`) costs one to a few
+seconds and is repeated, with the same answer, by every ``check PROBLEM``, ``tune``,
+``simulate`` (which needs the branch of the worst λ_M) and ``report`` of a problem. Its
+result depends only on the arm model, the box and the search settings, so it is kept on
+disk, in the user's cache folder (:func:`platformdirs.user_cache_dir`), once per
+installation, and read back by the next process.
+
+What makes a cached answer trustworthy:
+
+* The key is a SHA-256 of everything the result depends on: the arm model itself (its
+  whole serialised Pinocchio model, operational frame, IK seeds and reference pose, via
+  :meth:`lyapforce.plant.robots.Robot.fingerprint`, so an edited URDF is a new key), the box, the
+  search settings, the versions of lyapforce, numpy, scipy and Pinocchio, and the source of
+  the modules that compute it. A model without a fingerprint is never cached.
+* An entry is JSON (never pickle), written atomically (:mod:`lyapforce.runtime.io`), and holds its
+  own key; on load the key must match and the result must rebuild into the exact result
+  types with every field typed as declared. Anything else (a corrupt, truncated or foreign
+  file) is a miss: the result is computed again and the entry rewritten.
+* Errors are never cached: a search that fails is run, and fails, again.
+
+``LYAPFORCE_CACHE_DIR`` moves the folder; ``LYAPFORCE_CACHE=off`` turns the cache off.
+A cache that cannot be written (read-only home) is skipped silently: it only saves time.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import enum
+import hashlib
+import json
+import os
+import types
+import typing
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+__all__ = ["cache_dir", "cache_key", "load", "store", "from_dict", "source_digest"]
+
+#: Environment variable naming the cache folder (default: the platform's user cache folder).
+ENV_DIR = "LYAPFORCE_CACHE_DIR"
+#: Environment variable that turns the cache off when set to ``off``, ``0`` or ``no``.
+ENV_SWITCH = "LYAPFORCE_CACHE"
+#: Layout version of an entry; bumped when the entry format changes.
+FORMAT = 1
+
+_PACKAGE = Path(__file__).resolve().parents[1]  # the lyapforce package folder
+
+
+def cache_dir() -> Path | None:
+    """The cache folder, or None when the cache is off.
+
+    Returns
+    -------
+    Path or None
+    """
+    if os.environ.get(ENV_SWITCH, "").strip().lower() in ("off", "0", "no", "false"):
+        return None
+    given = os.environ.get(ENV_DIR)
+    if given:
+        return Path(given)
+    import platformdirs
+
+    return Path(platformdirs.user_cache_dir("lyapforce", appauthor=False))
+
+
+def source_digest(*modules: str) -> str:
+    """SHA-256 of the source files of ``modules`` (dotted names inside lyapforce, e.g. ``"plant.bounds"``).
+
+    Parameters
+    ----------
+    *modules : str
+        Module names inside the package, relative to it.
+
+    Returns
+    -------
+    str
+    """
+    h = hashlib.sha256()
+    for name in sorted(modules):
+        h.update(name.encode())
+        h.update((_PACKAGE / f"{name.replace('.', '/')}.py").read_bytes())
+    return h.hexdigest()
+
+
+def cache_key(parts: Mapping[str, Any]) -> str:
+    """The key of an entry: SHA-256 of ``parts`` as canonical JSON.
+
+    Parameters
+    ----------
+    parts : mapping
+        JSON-ready description of everything the result depends on.
+
+    Returns
+    -------
+    str
+    """
+    text = json.dumps(parts, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _path(kind: str, key: str) -> Path | None:
+    root = cache_dir()
+    return None if root is None else root / kind / f"{key}.json"
+
+
+def load(kind: str, key: str) -> dict[str, Any] | None:
+    """The value stored under ``key``, or None (missing, off, unreadable or not this key).
+
+    Parameters
+    ----------
+    kind : str
+        The kind of result (a sub-folder, e.g. ``"bounds"``).
+    key : str
+        :func:`cache_key` of the result's inputs.
+
+    Returns
+    -------
+    dict or None
+    """
+    path = _path(kind, key)
+    if path is None:
+        return None
+    try:
+        with open(path, encoding="utf-8") as fh:
+            entry = json.load(fh)
+    except (OSError, ValueError, RecursionError):
+        return None
+    if (not isinstance(entry, dict) or entry.get("format") != FORMAT or entry.get("key") != key
+            or not isinstance(entry.get("value"), dict)):
+        return None
+    return entry["value"]
+
+
+def store(kind: str, key: str, value: Mapping[str, Any]) -> None:
+    """Store ``value`` under ``key`` (atomically); a folder that cannot be written is skipped.
+
+    Parameters
+    ----------
+    kind : str
+        The kind of result.
+    key : str
+        :func:`cache_key` of the result's inputs.
+    value : mapping
+        JSON-ready value (no NaN or infinity).
+    """
+    path = _path(kind, key)
+    if path is None:
+        return
+    from lyapforce.errors import LyapforceError
+    from lyapforce.runtime.io import atomic_write
+
+    try:
+        text = json.dumps({"format": FORMAT, "key": key, "value": value}, allow_nan=False)
+    except (TypeError, ValueError):
+        return  # not JSON-ready (a non-finite number): not cached
+    with contextlib.suppress(OSError, LyapforceError):
+        atomic_write(path, text)
+
+
+class _Mismatch(ValueError):
+    """A stored value does not rebuild into the declared type."""
+
+
+def from_dict(cls: type, data: Any) -> Any:
+    """Rebuild a frozen dataclass from :func:`lyapforce.spec.to_dict` output, strictly.
+
+    Every field must be present and of its declared type (floats, ints, strings, booleans,
+    string enumerations, nested dataclasses, ``X | None``, ``tuple[X, ...]`` and fixed
+    tuples); anything else raises.
+
+    Parameters
+    ----------
+    cls : type
+        The dataclass.
+    data : object
+        Its JSON form.
+
+    Returns
+    -------
+    object
+        An instance of ``cls``.
+
+    Raises
+    ------
+    ValueError
+        When ``data`` does not match ``cls``.
+    """
+    return _build(cls, data)
+
+
+def _build(tp: Any, v: Any) -> Any:
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = typing.get_args(tp)
+        if v is None and type(None) in args:
+            return None
+        for arg in args:
+            if arg is type(None):
+                continue
+            with contextlib.suppress(_Mismatch):
+                return _build(arg, v)
+        raise _Mismatch(f"{v!r} is none of {args}")
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(v, list):
+            raise _Mismatch(f"expected a list, got {type(v).__name__}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_build(args[0], x) for x in v)
+        if len(args) != len(v):
+            raise _Mismatch(f"expected {len(args)} items, got {len(v)}")
+        return tuple(_build(a, x) for a, x in zip(args, v, strict=True))
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
+        if not isinstance(v, dict):
+            raise _Mismatch(f"expected an object for {tp.__name__}")
+        hints = typing.get_type_hints(tp)
+        names = [f.name for f in dataclasses.fields(tp) if f.init]
+        if set(v) != set(names):
+            raise _Mismatch(f"fields of {tp.__name__} differ")
+        return tp(**{n: _build(hints[n], v[n]) for n in names})
+    if isinstance(tp, type) and issubclass(tp, enum.Enum):
+        try:
+            return tp(v)
+        except ValueError as exc:
+            raise _Mismatch(str(exc)) from None
+    if tp is float:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise _Mismatch(f"expected a number, got {v!r}")
+        return float(v)
+    if tp in (int, str, bool):
+        if type(v) is not tp:
+            raise _Mismatch(f"expected {tp.__name__}, got {v!r}")
+        return v
+    raise _Mismatch(f"type {tp!r} is not supported")

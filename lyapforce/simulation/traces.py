@@ -1,0 +1,114 @@
+"""Down-sampled time series of a simulation, small enough for a report or a JSON document.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np  # noqa: E402
+
+__all__ = [
+    "Trace",
+    "trace_of",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class Trace:
+    """The time series of one run that a simulation figure draws (down-sampled when asked).
+
+    Parameters
+    ----------
+    t : ndarray
+        Time, s.
+    force : ndarray
+        Normal contact force nᵀf, N.
+    force_desired : float
+        f_dn, N.
+    normal_error : ndarray
+        nᵀ(x − x∞), m (x∞ of (12)).
+    tangential_error : ndarray
+        ‖(I − nnᵀ)(x − x_d)‖, m.
+    lyapunov : ndarray, optional
+        V(t) of (29)–(30), J (None without a certificate ρ).
+    in_contact : ndarray of bool
+        Whether the end effector presses on the plane (penetration > 0).
+    penetration : ndarray, optional
+        nᵀ(x − x0), m.
+    force_measured : ndarray, optional
+        The controller's force measurement nᵀf_measured, N, when it differs from the true force.
+    controller : str
+        ``"paper"`` or ``"full"`` (colour and legend).
+    rho : float, optional
+        The ρ of V, 1/s.
+    divergence : str, optional
+        Why the run was stopped, with ``divergence_time``.
+    divergence_time : float, optional
+        When, s.
+    sample_period : float
+        The controller period T of the run, s (0: continuous time, where V is the proof's
+        function while in contact; for a digital loop it is drawn for reference only).
+    """
+
+    t: np.ndarray
+    force: np.ndarray
+    force_desired: float
+    normal_error: np.ndarray
+    tangential_error: np.ndarray
+    lyapunov: np.ndarray | None
+    in_contact: np.ndarray
+    penetration: np.ndarray | None = None
+    force_measured: np.ndarray | None = None
+    controller: str = "paper"
+    rho: float | None = None
+    divergence: str | None = None
+    divergence_time: float | None = None
+    sample_period: float = 0.0
+
+
+def trace_of(result: Any, points: int | None = None) -> Trace:
+    """The :class:`Trace` of a :class:`lyapforce.simulation.simulate.SimulationResult`.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The run.
+    points : int, optional
+        Keep about this many evenly spaced samples (default: all).
+
+    Returns
+    -------
+    Trace
+    """
+    s = result.summary
+    t = np.asarray(result.t, dtype=float)
+    idx = np.arange(len(t)) if points is None else np.unique(
+        np.linspace(0, len(t) - 1, min(int(points), len(t))).round().astype(int)
+    )
+    n = np.asarray(s.normal, dtype=float)
+    x0 = np.asarray(s.point, dtype=float)
+    x = np.asarray(result.x, dtype=float)[idx]
+    f = np.asarray(result.f, dtype=float)[idx]
+    fm = np.asarray(result.f_measured, dtype=float)[idx]
+    x_d = np.asarray(result.x_d, dtype=float)
+    x_d = x_d[idx] if x_d.ndim == 2 else np.broadcast_to(x_d, x.shape)
+    tangential = (x - x_d) - np.outer((x - x_d) @ n, n)
+    delta = x @ n - float(n @ x0)
+    m = s.metrics
+    return Trace(
+        t=t[idx],
+        force=f @ n,
+        force_desired=float(np.asarray(s.f_d, dtype=float) @ n),
+        normal_error=(x - np.asarray(result.x_inf, dtype=float)) @ n,
+        tangential_error=np.linalg.norm(tangential, axis=1),
+        lyapunov=None if result.V is None else np.asarray(result.V, dtype=float)[idx],
+        in_contact=delta > 0.0,
+        penetration=delta,
+        force_measured=None if np.allclose(fm, f) else fm @ n,
+        controller=str(s.controller),
+        rho=s.rho,
+        divergence=m.divergence_reason if m.diverged else None,
+        divergence_time=m.divergence_time if m.diverged else None,
+        sample_period=float(s.sample_period),
+    )

@@ -1,0 +1,74 @@
+"""The layer contract (pyproject's ``[tool.importlinter]``) holds, and it can fail.
+
+``lint-imports`` (import-linter, on grimp's import graph) checks three contracts: the layers
+from the CLI down to the shared vocabulary, that the computing layers import nothing that
+draws (report, CLI, figures, sentences, matplotlib, jinja2, typst, typer), and that no two
+modules of any package import each other in a circle. Function-level and ``TYPE_CHECKING``
+imports count. The refuting tests copy the package into a temporary folder, add one wrong
+import there and require the contract to break, naming it.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+LINT = shutil.which("lint-imports") or str(Path(sys.executable).with_name("lint-imports"))
+
+
+def _lint(cwd: Path) -> subprocess.CompletedProcess[str]:
+    env = {"PATH": str(Path(sys.executable).parent), "PYTHONPATH": str(cwd), "HOME": str(cwd)}
+    return subprocess.run([LINT, "--no-cache"], cwd=cwd, capture_output=True, text=True,
+                          env=env, timeout=120)
+
+
+@pytest.fixture
+def package_copy(tmp_path: Path) -> Path:
+    shutil.copytree(ROOT / "lyapforce", tmp_path / "lyapforce",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(ROOT / "pyproject.toml", tmp_path / "pyproject.toml")
+    return tmp_path
+
+
+def test_the_layer_contract_holds_on_the_package() -> None:
+    out = _lint(ROOT)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "3 kept, 0 broken" in out.stdout
+
+
+def test_the_contract_runs_on_a_copy(package_copy: Path) -> None:
+    """The copy is analysed, not the installed package: unchanged, it keeps the contract."""
+    out = _lint(package_copy)
+    assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_a_function_level_import_upwards_breaks_the_layers(package_copy: Path) -> None:
+    bad = package_copy / "lyapforce" / "analysis" / "_upward.py"
+    bad.write_text("def f():\n    from lyapforce.gains.workflow import design\n    return design\n")
+    out = _lint(package_copy)
+    assert out.returncode != 0
+    assert "lyapforce.analysis._upward -> lyapforce.gains.workflow" in out.stdout
+    assert "BROKEN" in out.stdout
+
+
+def test_a_figure_in_a_computing_layer_breaks_the_contract(package_copy: Path) -> None:
+    bad = package_copy / "lyapforce" / "simulation" / "_draws.py"
+    bad.write_text("import matplotlib\n")
+    out = _lint(package_copy)
+    assert out.returncode != 0
+    assert "lyapforce.simulation._draws -> matplotlib" in out.stdout
+
+
+def test_an_import_circle_breaks_the_contract(package_copy: Path) -> None:
+    """paper is imported by symbolic; paper importing symbolic back closes a circle."""
+    paper = package_copy / "lyapforce" / "derivation" / "paper.py"
+    paper.write_text(paper.read_text() + "\n\ndef _back():\n    from lyapforce.derivation import symbolic\n"
+                     "    return symbolic\n")
+    out = _lint(package_copy)
+    assert out.returncode != 0
+    assert "No import cycles" in out.stdout and "BROKEN" in out.stdout
