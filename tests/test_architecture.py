@@ -13,9 +13,15 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated
 
 import pytest
+import typer
+from typer.testing import CliRunner
+
+from lyapforce.cli._common import flag_group, with_flag_groups
 
 ROOT = Path(__file__).resolve().parents[1]
 LINT = shutil.which("lint-imports") or str(Path(sys.executable).with_name("lint-imports"))
@@ -72,3 +78,55 @@ def test_an_import_circle_breaks_the_contract(package_copy: Path) -> None:
     out = _lint(package_copy)
     assert out.returncode != 0
     assert "No import cycles" in out.stdout and "BROKEN" in out.stdout
+
+
+@flag_group
+@dataclass(frozen=True)
+class _Box:
+    """Two flags of a test command."""
+
+    lower: Annotated[float, typer.Option("--lower", help="Lower corner, m.")] = 0.1
+    upper: Annotated[float | None, typer.Option("--upper", help="Upper corner, m.")] = None
+
+
+def test_flag_groups_expand_into_flags_and_come_back_as_one_object() -> None:
+    """A command declares a group of flags as one parameter; --help shows each flag."""
+    seen = []
+    app = typer.Typer()
+
+    @app.command()
+    @with_flag_groups
+    def cmd(name: str, box: _Box, verbose: bool = False) -> None:
+        seen.append((name, box, verbose))
+
+    runner = CliRunner()
+    out = runner.invoke(app, ["--help"])
+    assert out.exit_code == 0 and "--lower" in out.output and "--upper" in out.output
+    assert runner.invoke(app, ["arm", "--upper", "0.5"]).exit_code == 0
+    assert seen[-1] == ("arm", _Box(lower=0.1, upper=0.5), False)
+    assert runner.invoke(app, ["arm", "--lower", "x"]).exit_code == 2  # typer's own parse error
+
+
+def test_every_module_of_the_package_sits_in_a_layer() -> None:
+    """A new module or subpackage must be placed in the contract (and so on the docs' page)."""
+    import pkgutil
+    import tomllib
+
+    import lyapforce
+
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+    contract = next(c for c in config["tool"]["importlinter"]["contracts"] if c["id"] == "layers")
+    layers = [name.strip() for layer in contract["layers"] for name in layer.split("|")]
+    outside = []
+    for info in pkgutil.walk_packages(lyapforce.__path__, "lyapforce."):
+        if info.name == "lyapforce.__main__":
+            continue
+        if not any(info.name == layer or info.name.startswith(layer + ".") for layer in layers):
+            outside.append(info.name)
+    assert outside == []
+    sys.path.insert(0, str(ROOT / "docs" / "_ext"))
+    try:
+        import lyapforce_docs
+    finally:
+        sys.path.pop(0)
+    assert [row[0] for row in lyapforce_docs.layer_rows()] == layers

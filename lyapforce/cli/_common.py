@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import inspect
 import json
@@ -10,6 +11,7 @@ import os
 import signal
 import sys
 import threading
+import typing
 import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -639,6 +641,80 @@ def override_flags(*, gains: bool = True, bounds: bool = True) -> Callable[[F], 
         return wrapper  # type: ignore[return-value]
 
     return decorate
+
+
+def flag_group(cls: type) -> type:
+    """Mark a frozen dataclass as a group of command-line flags for :func:`with_flag_groups`.
+
+    Each field is annotated ``Annotated[T, typer.Option("--name", help=...)]`` and has a
+    default; the group's defaults are the library's (a command takes them from there, not from
+    its own literals).
+
+    Parameters
+    ----------
+    cls : type
+        A frozen dataclass.
+
+    Returns
+    -------
+    type
+        The same class, marked.
+    """
+    if not dataclasses.is_dataclass(cls):
+        raise TypeError(f"{cls.__name__} is not a dataclass")
+    cls.__flag_group__ = True  # type: ignore[attr-defined]
+    return cls
+
+
+def with_flag_groups(fn: F) -> F:
+    """Give a command the flags of each :func:`flag_group` parameter in place of the parameter.
+
+    A command ``def cmd(problem: Path, robot: RobotFlags, out: OutputFlags)`` shows, in its
+    signature and its ``--help``, every field of ``RobotFlags`` and ``OutputFlags`` as a flag,
+    and receives one instance of each: commands keep short signatures and share flag groups.
+
+    Parameters
+    ----------
+    fn : callable
+        The command.
+
+    Returns
+    -------
+    callable
+        The command with the expanded signature.
+    """
+    sig = inspect.signature(fn, eval_str=True)
+    params: list[inspect.Parameter] = []
+    groups: dict[str, tuple[type, tuple[str, ...]]] = {}
+    seen: set[str] = set(sig.parameters)
+    for p in sig.parameters.values():
+        ann = p.annotation
+        if not (isinstance(ann, type) and getattr(ann, "__flag_group__", False)):
+            params.append(p)
+            continue
+        hints = typing.get_type_hints(ann, include_extras=True)
+        names = []
+        for f in dataclasses.fields(ann):
+            if f.name in seen and f.name != p.name:
+                raise TypeError(f"{fn.__name__}: flag {f.name!r} of {ann.__name__} is declared twice")
+            seen.add(f.name)
+            default = f.default if f.default is not dataclasses.MISSING else None
+            params.append(inspect.Parameter(f.name, inspect.Parameter.POSITIONAL_OR_KEYWORD, default=default,
+                                            annotation=hints[f.name]))
+            names.append(f.name)
+        groups[p.name] = (ann, tuple(names))
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        for pname, (cls, names) in groups.items():
+            kwargs[pname] = cls(**{n: kwargs.pop(n) for n in names if n in kwargs})
+        return fn(*args, **kwargs)
+
+    wrapper.__signature__ = sig.replace(parameters=params)  # type: ignore[attr-defined]
+    wrapper.__annotations__ = {p.name: p.annotation for p in params if p.annotation is not p.empty}
+    if sig.return_annotation is not sig.empty:
+        wrapper.__annotations__["return"] = sig.return_annotation
+    return wrapper  # type: ignore[return-value]
 
 
 def design_json(run: Any) -> dict[str, Any]:
