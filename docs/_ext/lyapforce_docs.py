@@ -686,7 +686,7 @@ class Layers(Directive):
         rows = []
         for name, modules, summary in layer_rows():
             mods = ", ".join(modules) if modules else "(one module)"
-            rows.append([_para(_lit(name)), _para(mods), _para(summary)])
+            rows.append([_para(_lit(name)), _para(mods), _parse_rst(self, summary)])
         return [_table(["layer (top first)", "modules", "what it owns"], rows, [22, 30, 48])]
 
 
