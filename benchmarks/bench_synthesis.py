@@ -32,6 +32,7 @@ from pathlib import Path
 from _row import Row
 
 from lyapforce import SolverInaccurateWarning, load_problem
+from lyapforce.gains import _conic as conic
 from lyapforce.gains import synthesis as syn
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "point_mass.toml"
@@ -134,14 +135,14 @@ def rows() -> list[Row]:
     )
 
     # one stage-(ii) SDP at the designed ρ and rate
-    d = syn._design(p.bounds, p.limits, p.design.robustness_min)
-    data = syn._lmi_data(d, r_cl.rho, syn._diss_scale(d, r_cl.rho))
-    sdp = syn._SDP("dissipation", d, data, omega=r_cl.force_rate)
+    d = conic.lmi_design(p.bounds, p.limits, p.design.robustness_min)
+    data = conic.lmi_data(d, r_cl.rho, conic.dissipation_scale(d, r_cl.rho))
+    sdp = conic.SDPProblem("dissipation", d, data, omega=r_cl.force_rate)
     times, values = {}, {}
     for name, solve in (
-        ("direct", lambda: syn._solve_clarabel(sdp, syn._solver_options("CLARABEL"))),
-        ("cvxpy-clarabel", lambda: syn._cvxpy_problems().solve(sdp, "CLARABEL", syn._solver_options("CLARABEL"))),
-        ("scs", lambda: syn._cvxpy_problems().solve(sdp, "SCS", syn._solver_options("SCS"))),
+        ("direct", lambda: conic.solve_clarabel(sdp, conic.options_for_solver("CLARABEL"))),
+        ("cvxpy-clarabel", lambda: conic.cvxpy_problems().solve(sdp, "CLARABEL", conic.options_for_solver("CLARABEL"))),
+        ("scs", lambda: conic.cvxpy_problems().solve(sdp, "SCS", conic.options_for_solver("SCS"))),
     ):
         solve()
         best = float("inf")

@@ -26,6 +26,7 @@ from lyapforce import (
 from lyapforce.analysis.conditions import check
 from lyapforce.derivation.results import numeric_forms
 from lyapforce.derivation.symbolic import derive
+from lyapforce.gains import _conic as conic
 from lyapforce.gains import synthesis as syn
 from lyapforce.tolerances import SYNTHESIS_BISECTION_RTOL, SYNTHESIS_LMI_MARGIN
 
@@ -69,7 +70,7 @@ def test_window_structure_used_by_the_design(rng):
 
 @pytest.mark.parametrize("block", ["Q38", "P40_xe", "P40_s"])
 def test_affine_split_reproduces_the_blocks(block, rng):
-    parts = syn._affine_blocks()[block]
+    parts = conic.affine_blocks()[block]
     nf = numeric_forms()
     for _ in range(20):
         g = dict(kp=rng.uniform(1, 1e4), kd=rng.uniform(1, 1e3), kf=rng.uniform(0, 5), ki=rng.uniform(0.1, 50))
@@ -81,7 +82,7 @@ def test_affine_split_reproduces_the_blocks(block, rng):
 
 
 def test_scaled_dissipation_block_is_the_congruence(rng):
-    parts = syn._affine_blocks()["Q38_scaled"]
+    parts = conic.affine_blocks()["Q38_scaled"]
     nf = numeric_forms()
     g = dict(kp=1234.0, kd=87.0, kf=0.3, ki=2.0)
     data = dict(rho=3.7, lambda_max=6.0, phi=4.0)
@@ -102,7 +103,7 @@ def test_margin_on_42_gives_rho_per_rate():
 
     edge = w / (1 - eps) ** 2
     assert ok(edge * (1 + 1e-9)) and not ok(edge * (1 - 1e-6))
-    assert syn._RHO_PER_RATE * w > edge
+    assert conic.RHO_PER_RATE * w > edge
 
 
 # --------------------------------------------------------------------------- tune
@@ -184,14 +185,14 @@ def test_tune_infeasible_names_the_blocking_limit_and_the_fix_works(point_mass):
 
 def test_tune_inaccurate_status_warns(point_mass, monkeypatch):
     p = point_mass
-    real = syn._solve
+    real = conic.solve_sdp
 
     def fake(sdp, cnt):
         sol = real(sdp, cnt)
         inacc = sol.status == "optimal" and sdp.kind == "min_kf"
         return dataclasses.replace(sol, status="optimal_inaccurate") if inacc else sol
 
-    monkeypatch.setattr(syn, "_solve", fake)
+    monkeypatch.setattr(conic, "solve_sdp", fake)
     with pytest.warns(SolverInaccurateWarning, match="inaccurate"):
         r = syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design)
     assert r.inaccurate and r.check.certified
@@ -363,15 +364,15 @@ def test_repair_already_certified_returns_a_rho_that_certifies_the_robustness():
 
 # --------------------------------------------------------------------------- solver statuses
 def _fake_status(monkeypatch, rewrite):
-    """Wrap syn._solve: ``rewrite(sdp, status, n)`` gives the status reported for solve n."""
-    real, calls = syn._solve, []
+    """Wrap conic.solve_sdp: ``rewrite(sdp, status, n)`` gives the status reported for solve n."""
+    real, calls = conic.solve_sdp, []
 
     def fake(sdp, cnt):
         sol = real(sdp, cnt)
         calls.append(sol.status)
         return dataclasses.replace(sol, status=rewrite(sdp, sol.status, len(calls)))
 
-    monkeypatch.setattr(syn, "_solve", fake)
+    monkeypatch.setattr(conic, "solve_sdp", fake)
     return calls
 
 
@@ -444,7 +445,7 @@ def _same_repair(a, b):
 
 
 @pytest.mark.parametrize(
-    "backend", [pytest.param("direct"), pytest.param("cvxpy", marks=pytest.mark.slow)], ids=syn._BACKENDS
+    "backend", [pytest.param("direct"), pytest.param("cvxpy", marks=pytest.mark.slow)], ids=conic.BACKENDS
 )
 def test_results_do_not_depend_on_the_call_history(point_mass, backend):
     """Nothing leaks between calls (no shared model state, no warm start): tune and repair give
@@ -496,33 +497,33 @@ def default_design():
 
 def _sdp_cases(point_mass):
     p = point_mass
-    d = syn._design(p.bounds, p.limits, 1.5)
+    d = conic.lmi_design(p.bounds, p.limits, 1.5)
     w = 2.0
-    rho = syn._RHO_PER_RATE * w * 1.3
-    data = syn._lmi_data(d, rho, syn._diss_scale(d, rho))
+    rho = conic.RHO_PER_RATE * w * 1.3
+    data = conic.lmi_data(d, rho, conic.dissipation_scale(d, rho))
     g0 = np.array([BAD.kp, BAD.kd, 1.0 + BAD.kf, BAD.ki])
-    dr = syn._design(p.bounds, p.limits, 1.0, center=BAD.as_array())
+    dr = conic.lmi_design(p.bounds, p.limits, 1.0, center=BAD.as_array())
     rel_b = -np.ones(4)
     rel_b[2] = 1.0 / g0[2] - 1.0
     rel = (dr.scale / g0, rel_b)
-    cases = {k: syn._SDP(k, d, data, omega=w) for k in ("feasible", "dissipation")}
-    t_best = syn._solve_clarabel(cases["dissipation"], syn._solver_options("CLARABEL")).t
-    cases["min_kf"] = syn._SDP("min_kf", d, data, omega=w, t_min=t_best * (1 - 1e-6))
+    cases = {k: conic.SDPProblem(k, d, data, omega=w) for k in ("feasible", "dissipation")}
+    t_best = conic.solve_clarabel(cases["dissipation"], conic.options_for_solver("CLARABEL")).t
+    cases["min_kf"] = conic.SDPProblem("min_kf", d, data, omega=w, t_min=t_best * (1 - 1e-6))
     for k in ("l1", "l2", "linf"):
-        cases[k] = syn._SDP(k, dr, syn._lmi_data(dr, 5.0), rel=rel)
-    cases["infeasible"] = syn._SDP("feasible", d, syn._lmi_data(d, 1e3), omega=w)
+        cases[k] = conic.SDPProblem(k, dr, conic.lmi_data(dr, 5.0), rel=rel)
+    cases["infeasible"] = conic.SDPProblem("feasible", d, conic.lmi_data(d, 1e3), omega=w)
     return cases
 
 
 def test_direct_clarabel_solves_each_sdp_like_cvxpy(point_mass):
     """Each kind of SDP handed to Clarabel directly: same status, same optimum (1e-6 relative,
     the stated gap tolerance is 1e-7) and a point meeting the constraints, as through cvxpy."""
-    opts = syn._solver_options("CLARABEL")
+    opts = conic.options_for_solver("CLARABEL")
     cases = _sdp_cases(point_mass)
-    assert set(syn._KINDS) < set(cases)
+    assert set(conic.KINDS) < set(cases)
     for name, sdp in cases.items():
-        direct = syn._solve_clarabel(sdp, opts)
-        ref = syn._cvxpy_problems().solve(sdp, "CLARABEL", opts)
+        direct = conic.solve_clarabel(sdp, opts)
+        ref = conic.cvxpy_problems().solve(sdp, "CLARABEL", opts)
         assert direct.status == ref.status, name
         if name == "infeasible":
             assert direct.status == "infeasible"

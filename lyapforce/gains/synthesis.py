@@ -5,18 +5,10 @@ matrix Q38 of (38), the (ẋ, e) block of (40) at ``β = γλ_M`` and the s-bloc
 "the certificate holds" is a set of 2×2 linear matrix inequalities: an SDP. ρ is searched
 outside the SDP (bisection, grid and golden section), one small SDP per step.
 
-The LMIs are **not typed in**: each entry of ``lyapforce.derivation.symbolic.derive().blocks`` is split
-with sympy into ``c₀ + Σ_g c_g · g`` (g the gains; a non-affine entry is refused; see
-:func:`lyapforce.derivation.codegen.affine_parts`), and the coefficients, lambdified in ρ, λ_M, Φ, β
-(shipped with the derivation's other results), are evaluated per SDP.
-
-No state is kept between solves: each SDP is a value (:class:`_SDP`: the design data, the
-LMI coefficients at one ρ, the rate or the repair target) and its solution depends on it
-alone. With Clarabel the SDP's conic form (``b − A z`` in zero, nonnegative, second-order and
-2×2 PSD-triangle cones) is handed to the solver directly, which skips cvxpy's
-canonicalisation (≈ 10× the solve itself for these 5-variable problems); the same SDPs
-written in cvxpy (DPP, compiled once, every Parameter set per solve) are the reference path,
-used for SCS and checked against the direct path in the tests.
+The LMIs come from the derivation and are solved by the conic backend
+:mod:`lyapforce.gains._conic` (Clarabel directly, or cvxpy for SCS); this module holds the
+designs built on it — the lexicographic :func:`tune` and the nearest-gains :func:`repair` —
+and their results.
 
 Every LMI carries a relative margin, ``M ⪰ ε · Diag(M)`` with ε =
 :data:`~lyapforce.tolerances.SYNTHESIS_LMI_MARGIN` (invariant under diagonal rescaling, so
@@ -40,7 +32,6 @@ import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -60,21 +51,40 @@ from lyapforce.errors import (
     SolverInaccurateWarning,
     SpecError,
 )
+from lyapforce.gains import _conic  # solve_sdp is looked up at call time: one place to patch
+from lyapforce.gains._conic import (
+    EPS,
+    GAIN_NAMES,
+    RHO_PER_RATE,
+    SOLVED,
+    SDPProblem,
+    SDPSolution,
+    SolveCounter,
+    backend_for,
+    dissipation_scale,
+    feasible_rate,
+    inaccurate_hint,
+    infeasible_or_raise,
+    largest_ok,
+    lmi_data,
+    lmi_design,
+    log_bisect,
+    options_for_solver,
+    rate_range,
+    status_ok,
+)
 from lyapforce.spec import MAGNITUDE_MAX, DesignSpec, GainLimits, Gains, PlantBounds, Range
 from lyapforce.tolerances import (
-    SOLVER_FEAS_TOL,
     SYNTHESIS_ACTIVE_LIMIT_RTOL,
     SYNTHESIS_BISECTION_RTOL,
     SYNTHESIS_DIAGNOSE_MARGIN,
     SYNTHESIS_LMI_MARGIN,
-    SYNTHESIS_SOLVER_GAP_TOL,
 )
 
 __all__ = [
     "OBJECTIVE",
     "REPAIR_DISTANCE",
     "RATE_BACKOFF",
-    "GAIN_NAMES",
     "SolveStats",
     "TuneResult",
     "GainChange",
@@ -84,8 +94,6 @@ __all__ = [
     "relative_changes",
 ]
 
-#: Gain names, in the order of the decision vector.
-GAIN_NAMES: tuple[str, ...] = ("kp", "kd", "kf", "ki")
 
 #: Fraction of the largest certified force-loop rate given up in stage (ii) of :func:`tune`
 #: to buy dissipation margin (at ω* itself the feasible set is a single point).
@@ -111,603 +119,72 @@ REPAIR_DISTANCE = (
     "k'_F = 1+k_F (k_F may be 0), (ki-ki0)/ki0; 1-norm by default (few gains change)."
 )
 
-_EPS = SYNTHESIS_LMI_MARGIN
-
-
-def _rho_per_rate(eps: float) -> float:
-    """ρ/ω used for a target rate ω: the smallest the (42) margin ε admits, ω/(1 − ε)², plus ε."""
-    return (1.0 + eps) / (1.0 - eps) ** 2
-
-
-#: ρ used for a target rate ω in stage (i), at the design margin ε.
-_RHO_PER_RATE = _rho_per_rate(_EPS)
-
-
-# --------------------------------------------------------------------------- symbolic blocks
-@dataclass(frozen=True)
-class _AffineBlock:
-    """A symmetric 2×2 block ``M = c₀ + Σ_g c_g g`` with coefficients ``c(ρ, λ_M, Φ, β)``."""
-
-    name: str
-    coefficients: Callable[..., np.ndarray]  # kwargs -> (5, 2, 2): c0, c_kp, c_kd, c_kf, c_ki
-
-
-@lru_cache(maxsize=1)
-def _affine_blocks() -> dict[str, _AffineBlock]:
-    """Every block of the derivation split into its affine parts in the gains.
-
-    The split is made with sympy by :func:`lyapforce.derivation.codegen.affine_parts` (a non-affine
-    entry is refused there) and reaches this module as the forms ``"affine <block>"`` of the
-    derivation's results (:func:`lyapforce.analysis.closedloop.forms`), so a fresh process does not
-    re-run the derivation to tune.
-    """
-    from lyapforce.analysis.closedloop import forms
-
-    out: dict[str, _AffineBlock] = {}
-    for key, form in forms().items():
-        if not key.startswith("affine "):
-            continue
-
-        def coefficients(_form: Any = form, **kw: Any) -> np.ndarray:
-            c = np.asarray(_form(**{a: kw.get(a, 0.0) for a in _form.args}), dtype=float)
-            return c.reshape(*c.shape[:-2], 5, 2, 2)
-
-        name = key.removeprefix("affine ")
-        out[name] = _AffineBlock(name=name, coefficients=coefficients)
-    if not out:
-        raise SolverError("the derivation's results hold no affine blocks; regenerate them.")
-    return out
-
-
-# --------------------------------------------------------------------------- SDP data (values)
-#: The four margin LMIs ``M ⪰ ε Diag(M)`` and the block each is built from.
-_LMIS: tuple[tuple[str, str], ...] = (
-    ("Q38", "Q38"),
-    ("P40_xe_max", "P40_xe"),
-    ("P40_xe_min", "P40_xe"),
-    ("P40_s", "P40_s"),
-)
-#: The kinds of SDP solved: feasibility at a rate ω, largest dissipation margin t at ω,
-#: smallest k_F keeping the margin, and the repair distances.
-_KINDS = ("feasible", "dissipation", "min_kf", "l1", "l2", "linf")
-
-
-@dataclass(frozen=True, eq=False)
-class _Design:
-    """What stays fixed while ρ moves: bounds, γ, the LMI margin ε and the variable scaling.
-
-    The gains are ``g = s ⊙ x`` with x the decision vector and s a per-gain scale, so that x is
-    O(1); each LMI is diagonally rescaled (a congruence, which changes neither its sign nor
-    ``M ⪰ ε Diag(M)``) to entries of order one. A value: every SDP is built from it alone.
-    """
-
-    bounds: PlantBounds
-    gamma: float
-    eps: float
-    scale: np.ndarray  # (4,) s
-    lo: np.ndarray  # (4,) limits.lo / s
-    hi: np.ndarray  # (4,) limits.hi / s
-    ref: np.ndarray  # (4,) reference gains for the row scaling of the LMIs
-
-    @property
-    def rho_per_rate(self) -> float:
-        """ρ/ω for a target rate ω at this design's margin ε (:func:`_rho_per_rate`)."""
-        return _rho_per_rate(self.eps)
-
-
-def _design(
-    bounds: PlantBounds,
-    limits: GainLimits,
-    gamma: float,
-    *,
-    eps: float = _EPS,
-    center: np.ndarray | None = None,
-) -> _Design:
-    """The :class:`_Design` of bounds, limits and γ; ``center`` (physical gains) sets the scaling.
-
-    Without ``center`` each gain is scaled by the geometric mean of its limits (k_F by that of
-    1 + k_F), so that the decision vector is O(1) wherever the optimum lies.
-    """
-    lo = np.array([getattr(limits, n).lo for n in GAIN_NAMES])
-    hi = np.array([getattr(limits, n).hi for n in GAIN_NAMES])
-    if center is None:
-        scale = np.sqrt(np.maximum(lo, 1e-6 * hi) * hi)
-        scale[2] = math.sqrt((1.0 + lo[2]) * (1.0 + hi[2]))
-    else:
-        scale = np.array(center, dtype=float)
-        scale[2] = 1.0 + scale[2]
-    return _Design(
-        bounds=bounds, gamma=float(gamma), eps=float(eps), scale=scale,
-        lo=lo / scale, hi=hi / scale, ref=np.clip(scale, lo, hi),
-    )
-
-
-@dataclass(frozen=True, eq=False)
-class _LMIData:
-    """The affine coefficients (in x) of the margin LMIs and of the dissipation block at one ρ.
-
-    ``lmis[i]`` is ``(5, 2, 2)``: ``c₀ + Σ c_i x_i`` is the symmetric matrix that must be ⪰ 0
-    (the margin ``− ε Diag`` already subtracted); ``diss`` is ``D⁻¹ Q38 D⁻¹`` at the nominal
-    bounds divided by ``diss_scale``, so that its λ_min (the variable t) is O(1).
-    """
-
-    rho: float
-    lmis: tuple[np.ndarray, ...]
-    diss: np.ndarray
-
-
-def _coefficients(d: _Design, block: str, *, normalise: bool = True, **data: Any) -> np.ndarray:
-    """Coefficients of one block in the decision vector x, optionally row-scaled to O(1)."""
-    c = _affine_blocks()[block].coefficients(**data)  # (5, 2, 2) in physical gains
-    c[1:] *= d.scale[:, None, None]
-    if normalise:
-        # size of each diagonal entry near the reference gains, without cancellation
-        xr = np.abs(d.ref / d.scale)
-        diag = np.abs(np.diagonal(c[0])) + xr @ np.abs(np.diagonal(c[1:], axis1=1, axis2=2))
-        S = 1.0 / np.sqrt(np.where(diag > 0, diag, 1.0))
-        c = c * np.outer(S, S)[None]
-    return 0.5 * (c + np.swapaxes(c, 1, 2))
-
-
-def _lmi_data(d: _Design, rho: float, diss_scale: float = 1.0) -> _LMIData:
-    """The LMIs of (38) and (40) at ρ, λ_M and Φ multiplied by γ (a pure function of its inputs)."""
-    b = d.bounds
-    lM, phi = d.gamma * b.lambda_max, d.gamma * b.phi
-    lm = b.lambda_min if b.lambda_min is not None else b.lambda_max
-    data = {
-        "Q38": dict(rho=rho, lambda_max=lM, phi=phi),
-        "P40_xe_max": dict(rho=rho, beta=lM),
-        "P40_xe_min": dict(rho=rho, beta=lm),
-        "P40_s": dict(rho=rho),
-    }
-    eye = np.eye(2)[None]
-    lmis = []
-    for key, block in _LMIS:
-        c = _coefficients(d, block, **data[key])
-        lmis.append(c - d.eps * c * eye)  # M − ε Diag(M), coefficient by coefficient
-    diss = _coefficients(d, "Q38_scaled", normalise=False, rho=rho, lambda_max=b.lambda_max, phi=b.phi)
-    return _LMIData(rho=float(rho), lmis=tuple(lmis), diss=diss / diss_scale)
-
-
-def _diss_scale(d: _Design, rho: float) -> float:
-    """Size of the dissipation block near the reference gains, to normalise its λ_min t."""
-    q = _affine_blocks()["Q38_scaled"].coefficients(rho=rho, lambda_max=d.bounds.lambda_max, phi=d.bounds.phi)
-    ref = q[0] + np.tensordot(d.ref, q[1:], axes=1)
-    return float(max(np.abs(np.diag(ref)).max(), 1e-12))
-
-
-@dataclass(frozen=True, eq=False)
-class _SDP:
-    """One SDP, complete: solving it depends on nothing else (no state kept between solves).
-
-    ``kind`` is one of :data:`_KINDS`. Constraints: the LMIs of ``data``, ``lo <= x <= hi``;
-    for feasible/dissipation/min_kf the rate ``k_I = ω (1 + k_F)``; for dissipation and
-    min_kf ``diss(x) ⪰ t I``; for min_kf ``t >= t_min``. Repair kinds minimise the norm of
-    ``rel = a ⊙ x + b`` (the relative changes).
-    """
-
-    kind: str
-    design: _Design
-    data: _LMIData
-    omega: float = 0.0
-    t_min: float = 0.0
-    rel: tuple[np.ndarray, np.ndarray] | None = None
-
-
-@dataclass(frozen=True, eq=False)
-class _Solution:
-    """A solve's outcome: cvxpy-style status, the gains x (scaled), t, the objective value."""
-
-    status: str
-    x: np.ndarray | None = None
-    t: float | None = None
-    value: float | None = None
-    solve_time: float = 0.0
-
-    def gains(self, d: _Design) -> np.ndarray:
-        """Physical gains ``s ⊙ x``."""
-        assert self.x is not None
-        return np.asarray(self.x, dtype=float) * d.scale
-
-
-# --------------------------------------------------------------------------- solving: Clarabel
-#: Clarabel's statuses as cvxpy names them (cvxpy's clarabel_conif.STATUS_MAP).
-_CLARABEL_STATUS = {
-    "Solved": "optimal",
-    "PrimalInfeasible": "infeasible",
-    "DualInfeasible": "unbounded",
-    "AlmostSolved": "optimal_inaccurate",
-    "AlmostPrimalInfeasible": "infeasible_inaccurate",
-    "AlmostDualInfeasible": "unbounded_inaccurate",
-    "MaxIterations": "user_limit",
-    "MaxTime": "user_limit",
-}
-_SQRT2 = math.sqrt(2.0)
-
-
-def _svec(c: np.ndarray) -> np.ndarray:
-    """Clarabel's PSD-triangle vector of 2×2 matrices ``(..., 2, 2)``: (m₀₀, √2 m₀₁, m₁₁)."""
-    return np.stack([c[..., 0, 0], _SQRT2 * c[..., 0, 1], c[..., 1, 1]], axis=-1)
-
-
-def _conic_form(sdp: _SDP) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple[str, int]]]:
-    """``min qᵀz  s.t.  b − A z ∈ K`` for Clarabel: (q, A dense, b, cones as (kind, size)).
-
-    z = (x, extra): extra is t (dissipation, min_kf), the bound u on the norm (l2, linf) or
-    one bound per component (l1). Cones in order: zero, nonnegative, second-order, PSD.
-    """
-    d, kind = sdp.design, sdp.kind
-    n_extra = {"feasible": 0, "dissipation": 1, "min_kf": 1, "l1": 4, "l2": 1, "linf": 1}[kind]
-    n = 4 + n_extra
-    rows_A: list[np.ndarray] = []
-    rows_b: list[np.ndarray] = []
-    cones: list[tuple[str, int]] = []
-
-    def add(A: np.ndarray, b: np.ndarray, cone: str) -> None:
-        A = np.atleast_2d(A)
-        rows_A.append(A)
-        rows_b.append(np.atleast_1d(b))
-        cones.append((cone, A.shape[0]))
-
-    eye4 = np.zeros((4, n))
-    eye4[:, :4] = np.eye(4)
-    q = np.zeros(n)
-    if kind in ("feasible", "dissipation", "min_kf"):
-        # k_I = ω (1 + k_F):  s_I x_I − ω s_F x_F = ω
-        row = np.zeros(n)
-        row[3], row[2] = d.scale[3], -sdp.omega * d.scale[2]
-        add(row, np.array([sdp.omega]), "zero")
-    nonneg_A = [-eye4, eye4]  # x − lo >= 0, hi − x >= 0
-    nonneg_b = [-d.lo, d.hi]
-    if kind == "dissipation":
-        q[4] = -1.0
-    elif kind == "min_kf":
-        q[2] = 1.0
-        row = np.zeros((1, n))
-        row[0, 4] = -1.0  # t − t_min >= 0
-        nonneg_A.append(row)
-        nonneg_b.append(np.array([-sdp.t_min]))
-    elif kind in ("l1", "l2", "linf"):
-        assert sdp.rel is not None
-        a, bb = sdp.rel
-        ax = eye4 * a[:, None]  # rows: a_i e_i
-        if kind == "l2":
-            q[4] = 1.0
-            A = np.zeros((5, n))
-            A[0, 4] = -1.0
-            A[1:] = -ax
-            soc = (A, np.concatenate([[0.0], bb]))
-        else:
-            u = np.zeros((4, n))
-            if kind == "l1":
-                u[:, 4:] = -np.eye(4)
-                q[4:] = 1.0
-            else:
-                u[:, 4] = -1.0
-                q[4] = 1.0
-            nonneg_A += [u + ax, u - ax]  # u − rel >= 0, u + rel >= 0
-            nonneg_b += [-bb, bb]
-    add(np.vstack(nonneg_A), np.concatenate(nonneg_b), "nonneg")
-    if kind == "l2":
-        add(*soc, "soc")
-
-    def add_psd(c: np.ndarray, t_col: bool) -> None:
-        sv = _svec(c)  # (5, 3)
-        A = np.zeros((3, n))
-        A[:, :4] = -sv[1:].T
-        if t_col:
-            A[:, 4] = _svec(np.eye(2))  # − (− t I)
-        add(A, sv[0], "psd")
-
-    for c in sdp.data.lmis:
-        add_psd(c, False)
-    if kind in ("dissipation", "min_kf"):
-        add_psd(sdp.data.diss, True)
-    return q, np.vstack(rows_A), np.concatenate(rows_b), cones
-
-
-def _solve_clarabel(sdp: _SDP, options: dict[str, Any]) -> _Solution:
-    """Hand the small SDP to Clarabel directly (no cvxpy canonicalisation; same settings)."""
-    import clarabel
-    from scipy import sparse
-
-    q, A, b, cones = _conic_form(sdp)
-    make = {
-        "zero": clarabel.ZeroConeT,
-        "nonneg": clarabel.NonnegativeConeT,
-        "soc": clarabel.SecondOrderConeT,
-        "psd": lambda k: clarabel.PSDTriangleConeT(2),
-    }
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    for key, value in options.items():
-        setattr(settings, key, value)
-    (m, n), cols = A.shape, np.arange(A.shape[1] + 1)
-    # dense CSC (explicit zeros are fine for Clarabel; built without scipy's dense scan)
-    A_csc = sparse.csc_matrix((A.ravel(order="F"), np.tile(np.arange(m), n), cols * m), shape=(m, n))
-    P = sparse.csc_matrix((np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(n + 1, dtype=np.int64)), shape=(n, n))
-    solver = clarabel.DefaultSolver(P, q, A_csc, b, [make[k](size) for k, size in cones], settings)
-    sol = solver.solve()
-    status = _CLARABEL_STATUS.get(str(sol.status).split(".")[-1], "solver_error")
-    out = _Solution(status=status, solve_time=float(sol.solve_time))
-    if status in _SOLVED:
-        z = np.asarray(sol.x, dtype=float)
-        t = float(z[4]) if sdp.kind in ("dissipation", "min_kf") else None
-        # the objective as stated: t for "maximise t", qᵀz for the minimisations
-        value = float(z[4]) if sdp.kind == "dissipation" else float(q @ z)
-        out = replace(out, x=z[:4], t=t, value=value)
-    return out
-
-
-# --------------------------------------------------------------------------- solving: cvxpy
-class _CvxpyProblems:
-    """The same SDPs written in cvxpy (the reference path, and the SCS path), compiled once.
-
-    Every Parameter is set from the :class:`_SDP` before each solve, so that a solve depends on
-    its SDP alone, never on what was solved before; solves are never warm-started (cvxpy's
-    Clarabel warm start would reuse the previous solver object and its settings).
-    """
-
-    def __init__(self) -> None:
-        import cvxpy as cp
-
-        self.x = cp.Variable(4, name="x")
-        self.t = cp.Variable(name="t")
-        self.lo = cp.Parameter(4, name="lo")
-        self.hi = cp.Parameter(4, name="hi")
-        self.rate = cp.Parameter(4, name="rate_row")  # rate_row · x == omega
-        self.w = cp.Parameter(name="omega")
-        self.t_min = cp.Parameter(name="t_min")
-        self.a = cp.Parameter(4, name="rel_a")
-        self.b = cp.Parameter(4, name="rel_b")
-        self.par: list[list[Any]] = []
-        exprs = []
-        for i in range(len(_LMIS) + 1):
-            ps = [cp.Parameter((2, 2), name=f"lmi{i}_c{j}") for j in range(5)]
-            self.par.append(ps)
-            M = ps[0] + sum(ps[j + 1] * self.x[j] for j in range(4))
-            exprs.append((M + M.T) / 2)
-        base = [e >> 0 for e in exprs[:-1]] + [self.x >= self.lo, self.x <= self.hi]
-        rate = [self.rate @ self.x == self.w]
-        diss = [exprs[-1] - self.t * np.eye(2) >> 0]
-        rel = cp.multiply(self.a, self.x) + self.b
-        self.problems = {
-            "feasible": cp.Problem(cp.Minimize(0), base + rate),
-            "dissipation": cp.Problem(cp.Maximize(self.t), base + rate + diss),
-            "min_kf": cp.Problem(cp.Minimize(self.x[2]), base + rate + diss + [self.t >= self.t_min]),
-            "l1": cp.Problem(cp.Minimize(cp.norm1(rel)), base),
-            "l2": cp.Problem(cp.Minimize(cp.norm2(rel)), base),
-            "linf": cp.Problem(cp.Minimize(cp.norm_inf(rel)), base),
-        }
-        for p in self.problems.values():
-            assert p.is_dpp(), "synthesis problems must be DPP"
-
-    def solve(self, sdp: _SDP, solver: str, options: dict[str, Any]) -> _Solution:
-        import cvxpy as cp
-
-        d = sdp.design
-        self.lo.value, self.hi.value = d.lo, d.hi
-        self.rate.value = np.array([0.0, 0.0, -sdp.omega * d.scale[2], d.scale[3]])
-        self.w.value = float(sdp.omega)
-        self.t_min.value = float(sdp.t_min)
-        a, b = sdp.rel if sdp.rel is not None else (np.zeros(4), np.zeros(4))
-        self.a.value, self.b.value = a, b
-        for ps, c in zip(self.par, (*sdp.data.lmis, sdp.data.diss), strict=True):
-            for p, v in zip(ps, c, strict=True):
-                p.value = v
-        prob = self.problems[sdp.kind]
-        try:
-            with warnings.catch_warnings():
-                # cvxpy's own "may be inaccurate" warning: statuses are counted by the caller,
-                # and SolverInaccurateWarning is issued when an inaccurate solve is behind a result.
-                warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
-                prob.solve(solver=solver, warm_start=False, **options)
-        except cp.error.SolverError:
-            return _Solution(status="solver_error")
-        st = prob.solver_stats
-        out = _Solution(status=str(prob.status), solve_time=float(st.solve_time or 0.0) if st else 0.0)
-        if out.status in _SOLVED and self.x.value is not None:
-            t = float(self.t.value) if sdp.kind in ("dissipation", "min_kf") else None
-            out = replace(out, x=np.array(self.x.value, dtype=float), t=t, value=float(prob.value))
-        return out
-
-
-@lru_cache(maxsize=1)
-def _cvxpy_problems() -> _CvxpyProblems:
-    """The compiled cvxpy problems (structure only: every value is set per solve)."""
-    return _CvxpyProblems()
-
-
-#: How the SDPs are solved: ``"direct"`` hands Clarabel the conic data itself; ``"cvxpy"``
-#: goes through cvxpy (the reference; the only path for SCS).
-_BACKENDS = ("direct", "cvxpy")
-
-
-def _backend_for(solver: str, backend: str | None = None) -> str:
-    """The backend for ``solver``: direct for Clarabel unless ``backend`` says otherwise."""
-    if backend is None:
-        return "direct" if solver == "CLARABEL" else "cvxpy"
-    if backend not in _BACKENDS or (backend == "direct" and solver != "CLARABEL"):
-        raise SpecError("backend", f"{backend!r} cannot run {solver}; use one of {_BACKENDS}.")
-    return backend
-
-
-# --------------------------------------------------------------------------- solving
-@dataclass
-class _Counter:
-    solver: str
-    options: dict[str, Any]
-    #: one of _BACKENDS
-    backend: str = "direct"
-    solves: int = 0
-    inaccurate: int = 0
-    failures: int = 0
-    solver_time: float = 0.0
-    last_status: str = ""
-    #: how many solves returned each status
-    status_counts: dict[str, int] = field(default_factory=dict)
-    #: solves whose outcome was used (a bisection step, a sweep point, the final solve) and
-    #: that returned an ``*_inaccurate`` status
-    used_inaccurate: int = 0
-    #: status of the last solve passed through :func:`_ok`
-    last_used_status: str = ""
-    #: bisection / sweep steps that ended with a status other than solved or infeasible
-    unresolved: dict[str, int] = field(default_factory=dict)
-    #: things the caller must be told (e.g. a stage that failed and was skipped)
-    notes: list[str] = field(default_factory=list)
-
-    @property
-    def inaccurate_result(self) -> bool:
-        """Some solve whose outcome was used was inaccurate or unresolved."""
-        return self.used_inaccurate > 0 or bool(self.unresolved)
-
-    def all_notes(self) -> tuple[str, ...]:
-        out = list(self.notes)
-        if self.used_inaccurate:
-            out.append(f"{self.used_inaccurate} solve(s) whose outcome was used returned an *_inaccurate status")
-        if self.unresolved:
-            what = ", ".join(f"{k} x{v}" for k, v in sorted(self.unresolved.items()))
-            out.append(
-                f"bisection/sweep steps that ended with neither a solution nor a proof of infeasibility "
-                f"({what}) were treated as 'no certified design there' (conservative: the result is "
-                "re-certified, but may not be the optimum)"
-            )
-        return tuple(out)
-
-
-
-def _solver_options(solver: str, extra: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Stated tolerances: feasibility SOLVER_FEAS_TOL, gap SYNTHESIS_SOLVER_GAP_TOL; ``extra`` wins."""
-    if solver == "CLARABEL":
-        opts: dict[str, Any] = dict(
-            tol_feas=SOLVER_FEAS_TOL, tol_gap_abs=SYNTHESIS_SOLVER_GAP_TOL, tol_gap_rel=SYNTHESIS_SOLVER_GAP_TOL
-        )
-    else:  # SCS: one accuracy for residuals and gap
-        opts = dict(eps_abs=SOLVER_FEAS_TOL, eps_rel=SOLVER_FEAS_TOL, max_iters=200_000)
-    opts.update(extra or {})
-    return opts
-
-
-
-def _solve(sdp: _SDP, cnt: _Counter) -> _Solution:
-    """Solve one SDP on ``cnt``'s backend and count its status ('solver_error' when it raised)."""
-    if cnt.backend == "direct":
-        sol = _solve_clarabel(sdp, cnt.options)
-    else:
-        sol = _cvxpy_problems().solve(sdp, cnt.solver, cnt.options)
-    status = sol.status
-    cnt.status_counts[status] = cnt.status_counts.get(status, 0) + 1
-    cnt.last_status = status
-    if status == "solver_error":
-        cnt.failures += 1
-        return sol
-    cnt.solves += 1
-    cnt.solver_time += sol.solve_time
-    if status.endswith("inaccurate"):
-        cnt.inaccurate += 1
-    if status in ("unbounded", "unbounded_inaccurate"):
-        raise SolverError(f"{cnt.solver} reports the design problem unbounded ({status}); this is a bug.")
-    return sol
-
-
-_SOLVED = ("optimal", "optimal_inaccurate")
-_INFEASIBLE = ("infeasible", "infeasible_inaccurate")
-
-
-def _ok(status: str, cnt: _Counter, what: str, *, strict: bool = True) -> bool:
-    """Whether the solve found a point (True) or proved infeasibility (False).
-
-    Any other status (``user_limit``: iteration or time limit; ``solver_error``; anything
-    unknown) is neither an answer nor a proof. With ``strict`` (a solve that decides the
-    outcome: the first feasibility test, the final solve) it raises :class:`SolverError`
-    naming the status, instead of being read as "infeasible". Without (one step of a
-    bisection or sweep) it counts as "no certified design found there" — conservative, the
-    returned gains are re-certified anyway — and is counted in ``cnt.unresolved``. An
-    ``*_inaccurate`` status is used and counted in ``cnt.used_inaccurate``. Either count makes
-    the result ``inaccurate`` (with a :class:`SolverInaccurateWarning`).
-    """
-    cnt.last_used_status = status
-    if status in _SOLVED or status in _INFEASIBLE:
-        if status.endswith("inaccurate"):
-            cnt.used_inaccurate += 1
-        return status in _SOLVED
-    if not strict:
-        cnt.unresolved[status] = cnt.unresolved.get(status, 0) + 1
-        return False
-    raise SolverError(
-        f"{cnt.solver} stopped with status {status!r} while {what}: that is neither a solution "
-        "nor a proof of infeasibility. Allow more iterations or looser tolerances "
-        "(solver_options), or try the other solver."
-    )
-
-
-def _inaccurate_hint(cnt: _Counter) -> str:
-    """A sentence for error messages when inaccurate solves were behind the answer."""
-    if not cnt.used_inaccurate:
-        return ""
-    return (
-        f" ({cnt.used_inaccurate} of the {cnt.solves} solves behind it returned an *_inaccurate "
-        "status: tighten the solver tolerances or allow more iterations.)"
-    )
-
-
-def _infeasible_or_raise(cnt: _Counter, diagnose: Callable[[], InfeasibleError]) -> SolverError:
-    """The InfeasibleError of ``diagnose`` only when the decisive solve *proved* infeasibility."""
-    if cnt.unresolved:
-        what = ", ".join(f"{k} x{v}" for k, v in sorted(cnt.unresolved.items()))
-        return SolverError(
-            f"{cnt.solver} found no design, but some solves ended with neither a solution nor a "
-            f"proof of infeasibility ({what}), so no limit is blamed. Allow more iterations or "
-            "looser tolerances (solver_options), or try the other solver."
-        )
-    if cnt.last_used_status != "infeasible":
-        return SolverError(
-            f"{cnt.solver} returned {cnt.last_used_status!r} for the least demanding design the limits "
-            "allow: infeasibility is not proved to the requested accuracy, so no limit is blamed. "
-            "Tighten the solver tolerances (solver_options) or try the other solver."
-        )
-    return diagnose()
-
-
-def _feasible_rate(
-    d: _Design, cnt: _Counter, omega: float, rho: float | None = None, *, strict: bool = False
-) -> tuple[bool, _SDP, _Solution]:
-    """Is there a certified design with force-loop rate ω (at ρ, or the best ρ for ω)?"""
-    sdp = _SDP("feasible", d, _lmi_data(d, d.rho_per_rate * omega if rho is None else rho), omega=omega)
-    sol = _solve(sdp, cnt)
-    what = f"testing the force-loop rate ω = {omega:.6g} 1/s"
-    return _ok(sol.status, cnt, what, strict=strict), sdp, sol
-
-
-def _log_bisect(ok: Callable[[float], bool], good: float, bad: float, rtol: float) -> float:
-    """Largest value (to ``rtol``, geometric) with ``ok`` true between ``good`` (true) and ``bad``."""
-    while abs(math.log(bad / good)) > math.log1p(rtol):
-        mid = math.sqrt(good * bad)
-        if ok(mid):
-            good = mid
-        else:
-            bad = mid
-    return good
-
-
-def _largest_ok(ok: Callable[[float], bool], good: float, top: float, rtol: float) -> float:
-    """The upper end of the ρ range where ``ok`` holds, ``ok(good)`` being true (the ρ bracket).
-
-    ``top`` is doubled until ``ok`` fails, then the edge is bisected in log scale to ``rtol``.
-    Used wherever a ρ range is searched: (41) and (43) cap ρ, so the range is bounded.
-    """
-    for _ in range(80):
-        if not ok(top):
-            break
-        good, top = top, 2.0 * top
-    else:
-        raise SolverError("the feasible ρ range appears unbounded; this is a bug.")
-    return _log_bisect(ok, good, top, rtol)
-
-
-def _rate_range(limits: GainLimits) -> tuple[float, float]:
-    """Smallest and largest ω = k_I/(1 + k_F) the limits allow, 1/s."""
-    return limits.ki.lo / (1.0 + limits.kf.hi), limits.ki.hi / (1.0 + limits.kf.lo)
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
+
 
 
 # --------------------------------------------------------------------------- results
@@ -971,7 +448,7 @@ def _active(g: Gains, limits: GainLimits) -> tuple[str, ...]:
     return tuple(f"limits.{n}.{side}" for n in GAIN_NAMES for side in _limits_at(getattr(g, n), getattr(limits, n), n))
 
 
-def _stats(cnt: _Counter, t0: float) -> SolveStats:
+def _stats(cnt: SolveCounter, t0: float) -> SolveStats:
     return SolveStats(
         solver=cnt.solver,
         status=cnt.last_status,
@@ -1006,7 +483,7 @@ def _relaxations(limits: GainLimits, gamma: float) -> list[tuple[str, Callable[[
     return out
 
 
-def _diagnose(cnt: _Counter, bounds: PlantBounds, limits: GainLimits, gamma: float, rho: float | None) -> InfeasibleError:
+def _diagnose(cnt: SolveCounter, bounds: PlantBounds, limits: GainLimits, gamma: float, rho: float | None) -> InfeasibleError:
     """Find what blocks the design and what to relax; return the InfeasibleError to raise.
 
     Tried in turn: (1) the design margin — is the problem feasible with the much smaller
@@ -1016,9 +493,9 @@ def _diagnose(cnt: _Counter, bounds: PlantBounds, limits: GainLimits, gamma: flo
     relaxed alone, up to x1000, bisected to the smallest relaxation that works.
     """
 
-    def least_demanding(lim: GainLimits, gam: float, r: float | None, eps: float = _EPS) -> tuple[bool, _SDP, _Solution]:
+    def least_demanding(lim: GainLimits, gam: float, r: float | None, eps: float = EPS) -> tuple[bool, SDPProblem, SDPSolution]:
         # at a fixed ρ the least demanding rate is the smallest one (42) has to allow
-        return _feasible_rate(_design(bounds, lim, gam, eps=eps), cnt, _rate_range(lim)[0], r)
+        return feasible_rate(lmi_design(bounds, lim, gam, eps=eps), cnt, rate_range(lim)[0], r)
 
     def feasible(lim: GainLimits, gam: float, r: float | None = rho) -> bool:
         return least_demanding(lim, gam, r)[0]
@@ -1037,19 +514,19 @@ def _diagnose(cnt: _Counter, bounds: PlantBounds, limits: GainLimits, gamma: flo
             head = (
                 f"the limits admit gains that pass the certificate — e.g. {g} at ρ = {r_small:.6g} 1/s "
                 f"(lyapforce check certifies them) — but only with less room than the design margin "
-                f"ε = {_EPS:g} (tune and repair require every matrix inequality of (38), (40) as "
+                f"ε = {EPS:g} (tune and repair require every matrix inequality of (38), (40) as "
                 "M ⪰ ε·Diag(M), so that the numeric certificate passes robustly)."
             )
             blocking.append("design margin ε")
     # (2) a fixed design.rho
     if rho is not None and feasible(limits, gamma, None):
-        lo, _ = _rate_range(limits)
-        r_min = _RHO_PER_RATE * lo
+        lo, _ = rate_range(limits)
+        r_min = RHO_PER_RATE * lo
 
         def ok_r(r: float) -> bool:
             return feasible(limits, gamma, r)
 
-        r_max = _largest_ok(ok_r, r_min, 2.0 * r_min, 1e-3) if ok_r(r_min) else r_min
+        r_max = largest_ok(ok_r, r_min, 2.0 * r_min, 1e-3) if ok_r(r_min) else r_min
         fixes.append(
             f"set design.rho within [{r_min:.4g}, {r_max:.4g}] 1/s (now {rho:g}), or remove it and "
             "let tune choose ρ"
@@ -1069,7 +546,7 @@ def _diagnose(cnt: _Counter, bounds: PlantBounds, limits: GainLimits, gamma: flo
             except SpecError:
                 ok_top = False
             if ok_top:
-                f = _log_bisect(lambda f, _r=relax: not feasible(*_r(f)), 1.0, top, 1e-2)
+                f = log_bisect(lambda f, _r=relax: not feasible(*_r(f)), 1.0, top, 1e-2)
                 f = f * 1.01
                 new_lim, new_gam = relax(f)
                 if name == "design.robustness_min":
@@ -1229,13 +706,13 @@ def tune(
     if not (0.0 <= rb < 1.0):
         raise SpecError("rate_backoff", f"must be in [0, 1), got {rate_backoff!r}.")
     gamma = design.robustness_min
-    backend = _backend_for(solver, backend)
-    cnt = _Counter(solver=solver, options=_solver_options(solver, solver_options), backend=backend)
-    d = _design(bounds, limits, gamma)
-    w_lo, w_hi = _rate_range(limits)
+    backend = backend_for(solver, backend)
+    cnt = SolveCounter(solver=solver, options=options_for_solver(solver, solver_options), backend=backend)
+    d = lmi_design(bounds, limits, gamma)
+    w_lo, w_hi = rate_range(limits)
     fixed = design.rho
     if fixed is not None:
-        w_hi = min(w_hi, fixed / _RHO_PER_RATE)
+        w_hi = min(w_hi, fixed / RHO_PER_RATE)
         if w_hi < w_lo:
             raise InfeasibleError(
                 f"design.rho = {fixed:g} 1/s is below the smallest force-loop rate the limits allow "
@@ -1245,51 +722,51 @@ def tune(
             )
 
     def ok_rate(w: float) -> bool:
-        return _feasible_rate(d, cnt, w, fixed)[0]
+        return feasible_rate(d, cnt, w, fixed)[0]
 
     def diagnose() -> InfeasibleError:
         return _diagnose(cnt, bounds, limits, gamma, fixed)
 
     # ---- stage (i): the largest certified rate ω*
-    if not _feasible_rate(d, cnt, w_lo, fixed, strict=True)[0]:
-        raise _infeasible_or_raise(cnt, diagnose)
+    if not feasible_rate(d, cnt, w_lo, fixed, strict=True)[0]:
+        raise infeasible_or_raise(cnt, diagnose)
     capped = ok_rate(w_hi)  # ω* set by the limits (or the fixed ρ), not by (41)/(43)
-    w_star = w_hi if capped else _log_bisect(ok_rate, w_lo, w_hi, SYNTHESIS_BISECTION_RTOL)
+    w_star = w_hi if capped else log_bisect(ok_rate, w_lo, w_hi, SYNTHESIS_BISECTION_RTOL)
 
     # ---- stage (ii): at ω = (1 − δ) ω*, the ρ with the largest dissipation margin. When the
     # limits (or a fixed ρ) cap ω*, the certificate has room left at ω* and nothing is given up.
     w = w_star if capped else max(w_lo, (1.0 - rb) * w_star)
-    rho_lo = _RHO_PER_RATE * w
+    rho_lo = RHO_PER_RATE * w
     if fixed is not None:
         rho_lo = rho_hi = fixed
     else:
 
         def ok_rho(r: float) -> bool:
-            sol = _solve(_SDP("feasible", d, _lmi_data(d, r), omega=w), cnt)
-            return _ok(sol.status, cnt, f"testing ρ = {r:.6g} 1/s", strict=False)
+            sol = _conic.solve_sdp(SDPProblem("feasible", d, lmi_data(d, r), omega=w), cnt)
+            return status_ok(sol.status, cnt, f"testing ρ = {r:.6g} 1/s", strict=False)
 
-        top = _RHO_PER_RATE * w_star * 1.01
-        rho_hi = max(_largest_ok(ok_rho, rho_lo, top, SYNTHESIS_BISECTION_RTOL), rho_lo)
+        top = RHO_PER_RATE * w_star * 1.01
+        rho_hi = max(largest_ok(ok_rho, rho_lo, top, SYNTHESIS_BISECTION_RTOL), rho_lo)
 
     # normalise the objective LMI so that t is O(1)
-    diss_scale = _diss_scale(d, math.sqrt(rho_lo * rho_hi))
+    diss_scale = dissipation_scale(d, math.sqrt(rho_lo * rho_hi))
 
-    def sdp_at(r: float, kind: str = "dissipation", t_min: float = 0.0) -> _SDP:
-        return _SDP(kind, d, _lmi_data(d, r, diss_scale), omega=w, t_min=t_min)
+    def sdp_at(r: float, kind: str = "dissipation", t_min: float = 0.0) -> SDPProblem:
+        return SDPProblem(kind, d, lmi_data(d, r, diss_scale), omega=w, t_min=t_min)
 
     def diss(r: float) -> float:
-        sol = _solve(sdp_at(r), cnt)
-        ok = _ok(sol.status, cnt, f"maximising the dissipation margin at ρ = {r:.6g} 1/s", strict=False)
+        sol = _conic.solve_sdp(sdp_at(r), cnt)
+        ok = status_ok(sol.status, cnt, f"maximising the dissipation margin at ρ = {r:.6g} 1/s", strict=False)
         return float(sol.t) if ok and sol.t is not None else -np.inf
 
     rho_best, t_best = _golden_max(diss, rho_lo, rho_hi, 9, 20)
     if not np.isfinite(t_best):
-        raise _infeasible_or_raise(cnt, diagnose)
+        raise infeasible_or_raise(cnt, diagnose)
 
     # ---- stage (iii): smallest k_F at that ρ, keeping the margin (to 1e-6, relative)
-    sol = _solve(sdp_at(rho_best, "min_kf", t_best - 1e-6 * abs(t_best)), cnt)
-    if sol.status in _SOLVED:
-        _ok(sol.status, cnt, "minimising k_F")
+    sol = _conic.solve_sdp(sdp_at(rho_best, "min_kf", t_best - 1e-6 * abs(t_best)), cnt)
+    if sol.status in SOLVED:
+        status_ok(sol.status, cnt, "minimising k_F")
     else:
         # stage (iii) failed (e.g. the margin constraint is infeasible to the solver's accuracy):
         # return the stage-(ii) gains, and say so
@@ -1299,8 +776,8 @@ def tune(
         )
         cnt.notes.append(note)
         warnings.warn(note + ".", SolverInaccurateWarning, stacklevel=2)
-        sol = _solve(sdp_at(rho_best), cnt)
-        if not _ok(sol.status, cnt, f"re-solving stage (ii) at ρ = {rho_best:.6g} 1/s"):
+        sol = _conic.solve_sdp(sdp_at(rho_best), cnt)
+        if not status_ok(sol.status, cnt, f"re-solving stage (ii) at ρ = {rho_best:.6g} 1/s"):
             raise SolverError(f"{solver} failed at the chosen ρ = {rho_best:g} 1/s (status {sol.status}).")
     cnt.last_status = sol.status
     inaccurate = cnt.inaccurate_result
@@ -1316,7 +793,7 @@ def _finish_tune(
     bounds: PlantBounds,
     limits: GainLimits,
     kpair: tuple[float, float],
-    cnt: _Counter,
+    cnt: SolveCounter,
     t0: float,
     inaccurate: bool,
 ) -> TuneResult:
@@ -1328,7 +805,7 @@ def _finish_tune(
             f"the designed gains {gains} fail the numpy certificate at ρ = {rho:.6g} 1/s"
             + ("" if res.certified else " (nominal bounds)")
             + f": {bad.reason}"
-            + _inaccurate_hint(cnt)
+            + inaccurate_hint(cnt)
         )
     if inaccurate:
         warnings.warn(
@@ -1459,8 +936,8 @@ def repair(
     if norm not in ("l1", "l2", "linf"):
         raise SpecError("norm", f"unknown norm {norm!r}; use l1, l2 or linf.")
     kpair = stiffness_pair(stiffness)
-    backend = _backend_for(solver, backend)
-    cnt = _Counter(solver=solver, options=_solver_options(solver, solver_options), backend=backend)
+    backend = backend_for(solver, backend)
+    cnt = SolveCounter(solver=solver, options=options_for_solver(solver, solver_options), backend=backend)
     before = check(g0, bounds, stiffness=kpair)
     # The γ-scaled window lies inside the nominal one ((41), (43) tighten as λ_M, Φ grow; (42)
     # does not involve them), so the ρ of the robust check certifies the nominal bounds too.
@@ -1469,40 +946,40 @@ def repair(
     if before.certified and robust_before.certified and nominal_at.certified and limits.contains(g0):
         return _repair_result(g0, g0, nominal_at, before, norm, gam, _stats(cnt, t0), False,
                               "already certified; nothing changed")
-    d = _design(bounds, limits, gam, center=g0.as_array())
+    d = lmi_design(bounds, limits, gam, center=g0.as_array())
     g0v = np.array([g0.kp, g0.kd, 1.0 + g0.kf, g0.ki])
     rel_b = -np.ones(4)
     rel_b[2] = 1.0 / g0v[2] - 1.0  # (1 + s x − k'_F0)/k'_F0
     rel = (d.scale / g0v, rel_b)
 
-    def solve_at(r: float) -> _Solution:
-        return _solve(_SDP(norm, d, _lmi_data(d, r), rel=rel), cnt)
+    def solve_at(r: float) -> SDPSolution:
+        return _conic.solve_sdp(SDPProblem(norm, d, lmi_data(d, r), rel=rel), cnt)
 
     def diagnose() -> InfeasibleError:
         return _diagnose(cnt, bounds, limits, gam, None)
 
     # the ρ range where the limits admit certified gains: [ρ(ω_min), sup]
-    w_lo, _ = _rate_range(limits)
-    rho_lo = _RHO_PER_RATE * w_lo
-    if not _feasible_rate(d, cnt, w_lo, strict=True)[0]:
-        raise _infeasible_or_raise(cnt, diagnose)
+    w_lo, _ = rate_range(limits)
+    rho_lo = RHO_PER_RATE * w_lo
+    if not feasible_rate(d, cnt, w_lo, strict=True)[0]:
+        raise infeasible_or_raise(cnt, diagnose)
 
     def ok_rho(r: float) -> bool:
-        return _ok(solve_at(r).status, cnt, f"testing ρ = {r:.6g} 1/s", strict=False)
+        return status_ok(solve_at(r).status, cnt, f"testing ρ = {r:.6g} 1/s", strict=False)
 
-    rho_hi = max(_largest_ok(ok_rho, rho_lo, 2.0 * rho_lo, SYNTHESIS_BISECTION_RTOL), rho_lo)
+    rho_hi = max(largest_ok(ok_rho, rho_lo, 2.0 * rho_lo, SYNTHESIS_BISECTION_RTOL), rho_lo)
 
     def neg_dist(r: float) -> float:
         sol = solve_at(r)
-        ok = _ok(sol.status, cnt, f"minimising the distance at ρ = {r:.6g} 1/s", strict=False)
+        ok = status_ok(sol.status, cnt, f"minimising the distance at ρ = {r:.6g} 1/s", strict=False)
         return -float(sol.value) if ok and sol.value is not None else -np.inf
 
     n_grid = int(min(41, max(9, 4 * math.log10(rho_hi / rho_lo) + 5)))
     rho_best, v = _golden_max(neg_dist, rho_lo, rho_hi, n_grid, 25)
     if not np.isfinite(v):
-        raise _infeasible_or_raise(cnt, diagnose)
+        raise infeasible_or_raise(cnt, diagnose)
     sol = solve_at(rho_best)
-    if not _ok(sol.status, cnt, f"minimising the distance at the chosen ρ = {rho_best:.6g} 1/s"):
+    if not status_ok(sol.status, cnt, f"minimising the distance at the chosen ρ = {rho_best:.6g} 1/s"):
         raise SolverError(f"{solver} found no repair at the chosen ρ = {rho_best:g} 1/s (status {sol.status}).")
     inaccurate = cnt.inaccurate_result
     g_solver = _gains_from(sol.gains(d), limits)
@@ -1526,7 +1003,7 @@ def repair(
         bad = res if not res.certified else rob
         raise CertificateError(
             f"the repaired gains {g1} fail the numpy certificate at ρ = {rho_best:.6g} 1/s: {bad.reason}"
-            + _inaccurate_hint(cnt)
+            + inaccurate_hint(cnt)
         )
     if inaccurate:
         warnings.warn(
