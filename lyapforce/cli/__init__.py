@@ -22,7 +22,8 @@ __all__ = ["app", "main"]
 
 #: Command modules, in the order their commands appear in ``--help``.
 COMMAND_MODULES = (
-    "derive", "check", "tune", "repair", "bounds", "simulate", "envelope", "campaign", "report", "validate",
+    "derive", "check", "tune", "repair", "bounds", "simulate", "envelope", "campaign", "report", "export",
+    "validate",
 )
 
 

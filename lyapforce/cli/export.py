@@ -1,0 +1,114 @@
+"""``lyapforce export``: write the certified controller, or its parameters, in one format.
+
+A thin layer over :mod:`lyapforce.export.registry`: the gains are the problem's design as
+``tune`` gives it (:func:`lyapforce.gains.workflow.design`), or the gain flags; the chosen
+exporter writes its files atomically into ``--out``. Exit codes: 0 written, 1 the gains are not
+certified (refused unless ``--force``), 2 bad input (unknown format, a folder with other files
+without ``--overwrite``, no sample period for a digital controller, a refused target).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from lyapforce.cli._common import (
+    Overrides,
+    ProblemArg,
+    QuietFlag,
+    fail,
+    guarded,
+    override_flags,
+    stage,
+)
+
+__all__ = ["register", "export_command", "EXIT_NOT_CERTIFIED"]
+
+#: Exit code when the gains are not certified and --force was not given.
+EXIT_NOT_CERTIFIED = 1
+
+
+def _formats_help() -> str:
+    from lyapforce.export.registry import EXPORTERS
+
+    return "; ".join(f"{e.name}: {e.description}" for e in EXPORTERS.values())
+
+
+def check_out_folder(out: Path, overwrite: bool) -> None:
+    """Refuse an output folder that is a file, or that holds files, before any work.
+
+    Raises
+    ------
+    SpecError
+    """
+    from lyapforce.errors import SpecError
+    from lyapforce.runtime.io import missing_folder
+
+    if out.exists() and not out.is_dir():
+        raise SpecError("--out", f"{str(out)!r} is a file; give a folder for the exported files.")
+    if out.is_dir():
+        if any(out.iterdir()) and not overwrite:
+            raise SpecError("--out", f"folder {str(out)!r} already holds files; give an empty or new "
+                                     "folder, or --overwrite to replace the exported files in it.")
+    elif not out.parent.is_dir():
+        raise SpecError("--out", missing_folder(out.parent))
+
+
+@guarded
+@override_flags()
+def export_command(
+    problem: ProblemArg = None,
+    flags: Overrides = Overrides(),  # noqa: B008 - the gain and bound flags (override_flags)
+    fmt: Annotated[str, typer.Option("--format", help="What to write: c, python, json, yaml, franka, "
+                                     "ros2-admittance, fzi-compliance (ur-force-mode is refused).",
+                                     show_default=False)] = "",
+    out: Annotated[Path | None, typer.Option("--out", help="Folder for the exported files (created when missing).",
+                                             show_default=False)] = None,
+    force: Annotated[bool, typer.Option("--force", help="Export gains that are not certified; every file then "
+                                                        "says so.")] = False,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Write into a folder that already holds files.")] = False,
+    quiet: QuietFlag = False,
+) -> None:
+    """Export the certified controller (C header, Python module) or its parameters (JSON, YAML, vendor files).
+
+    Gains: the problem's design as `lyapforce tune` gives it; the gain flags replace some or all
+    of them (then checked). Formats: c, python, json, yaml, franka, ros2-admittance,
+    fzi-compliance (ur-force-mode is refused, with the reason).
+    """
+    from lyapforce.errors import SpecError
+    from lyapforce.export.controller import controller_export
+    from lyapforce.export.registry import exporter
+    from lyapforce.gains.workflow import design
+
+    if not fmt:
+        raise SpecError("--format", "give the format to write: " + _formats_help() + ".")
+    exp = exporter(fmt)
+    if exp.refused is not None:
+        raise SpecError("--format", f"{exp.name} is refused: {exp.refused}")
+    if out is None:
+        raise SpecError("--out", "give the folder to write the exported files to.")
+    check_out_folder(out, overwrite)
+    prob = flags.load(problem)
+    if exp.digital and not prob.simulation.sample_period > 0:
+        raise SpecError("simulation.sample_period", "the exported controller is digital: give its sample period "
+                        "T > 0 s (simulation.sample_period in the problem file, e.g. 0.001 for 1 kHz).")
+    given = flags.gains()
+    with stage("export: bounds and design of the gains", quiet):
+        run = design(prob, given or None, show_progress=False if quiet else None)
+    ctrl = controller_export(run, forced=force, digital=exp.digital)
+    if not ctrl.certified and not force:
+        fail(f"not exported: the gains are not certified ({ctrl.verdict}). Run `lyapforce check` for why, "
+             "`lyapforce tune` for certified gains, or give --force to export them marked as not "
+             "certified in every file.", code=EXIT_NOT_CERTIFIED)
+    paths = exp.write(ctrl, out)
+    if not ctrl.certified:
+        typer.echo("warning: exported NOT certified gains (--force); every file says so.", err=True)
+    for p in paths:
+        typer.echo(str(p))
+
+
+def register(app: typer.Typer) -> None:
+    """Add the ``export`` command to ``app``."""
+    app.command("export")(export_command)

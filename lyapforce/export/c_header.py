@@ -1,0 +1,314 @@
+"""``--format c``: the digital controller as one header-only C99 file (compiles as C++17 too).
+
+The law (16) is the derivation's, printed by sympy's C99 printer into the shipped
+:mod:`lyapforce.export._law` (:mod:`lyapforce.export.lawgen`); the rest of one sample (set-point
+ramp, sensor chain, integral variant) follows :data:`lyapforce.export.controller.STEP_CONVENTION`,
+the order of :func:`lyapforce.simulation.simulate._run_digital` (the tests replay whole runs of it).
+
+API: ``lf_params`` and ``lf_state`` (complete types), ``lf_certified_params()``, ``lf_reset()``,
+``lf_step()``, ``LF_M``; ``static inline`` everywhere, no allocation, no global state, only
+``<math.h>``; numeric literals are Python's ``repr`` of each double (exact round trip), no
+``M_PI``, no designated initialisers or compound literals.
+"""
+
+from __future__ import annotations
+
+from lyapforce.export._law import C_LAW, LAW_HASH
+from lyapforce.export.controller import INTEGRAL_CODES, ControllerExport, ascii_text, header_lines
+
+__all__ = ["FILE_NAME", "c_header"]
+
+#: The file the C exporter writes.
+FILE_NAME = "lyapforce_controller.h"
+
+
+def _lit(v: float) -> str:
+    text = repr(float(v))
+    return text if any(c in text for c in ".eE") else text + ".0"
+
+
+def _vec(values: tuple[float, ...]) -> str:
+    return "{" + ", ".join(_lit(v) for v in values) + "}"
+
+
+def _comment(lines: list[str], width: int = 96) -> list[str]:
+    import textwrap
+
+    out = ["/*"]
+    for line in lines:
+        text = ascii_text(line).replace("*/", "* /")
+        if not text:
+            out.append(" *")
+            continue
+        indent = "   " if text.startswith("- ") else ""
+        for w in textwrap.wrap(text, width, subsequent_indent=indent, break_on_hyphens=False):
+            out.append(f" * {w}")
+    out.append(" */")
+    return out
+
+
+def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
+    """The header ``lyapforce_controller.h`` of one exported controller.
+
+    Parameters
+    ----------
+    ctrl : ControllerExport
+        The controller (:func:`lyapforce.export.controller.controller_export`).
+    m : int, optional
+        ``LF_M``, the operational dimension; default ``ctrl.m``. Every vector of ``ctrl``
+        must have that length.
+
+    Returns
+    -------
+    str
+    """
+    m = ctrl.m if m is None else int(m)
+    for name in ("f_d", "normal", "x_target"):
+        if len(getattr(ctrl, name)) != m:
+            raise ValueError(f"{name} has {len(getattr(ctrl, name))} entries, not LF_M = {m}")
+    s = ctrl.sensor
+    ns = s.states
+    delay = int(ctrl.computation_delay)
+    if delay not in (0, 1):
+        raise ValueError("computation_delay must be 0 or 1 sample")
+    L: list[str] = []
+    L += _comment([
+        "lyapforce_controller.h - the certified digital force/position controller, law (16) of "
+        "Chiaverini & Siciliano's parallel control, exactly as lyapforce analysed it.",
+        "", *header_lines(ctrl), "",
+        "API: lf_certified_params() gives the exported parameters; lf_reset(&s) before the first "
+        "sample; lf_step(p, &s, x, xdot, f, g, u) once per sample period T, all arrays of length "
+        "LF_M. No allocation, no global state; only <math.h>.",
+        f"Law text sha256 {LAW_HASH} (printed from the derivation by sympy's C99 printer).",
+    ])
+    L += [
+        "#ifndef LYAPFORCE_CONTROLLER_H",
+        "#define LYAPFORCE_CONTROLLER_H",
+        "",
+        "#include <math.h>",
+        "",
+        f"#define LF_M {m}",
+        f"#define LF_NS {ns} /* sensor chain states per force component (delay line, then filter) */",
+        f"#define LF_COMPUTATION_DELAY {delay}",
+        f"#define LF_CERTIFIED {1 if ctrl.certified else 0}",
+        *(f"#define LF_INTEGRAL_{k.upper()} {v}" for k, v in INTEGRAL_CODES.items()),
+        "",
+        "typedef struct lf_params lf_params;",
+        "typedef struct lf_state lf_state;",
+        "",
+        "struct lf_params {",
+        "    double kp;                 /* k_P, N/m */",
+        "    double kd;                 /* k_D, N s/m */",
+        "    double kf;                 /* k_F, dimensionless */",
+        "    double ki;                 /* k_I, 1/s */",
+        "    double T;                  /* sample period, s */",
+        "    double f_d[LF_M];          /* force set point f_d = f_dn n, N */",
+        "    double n[LF_M];            /* plane normal n, into the environment */",
+        "    double x_target[LF_M];     /* position set point x_d, m */",
+        "    int integral;              /* LF_INTEGRAL_ALWAYS, _IN_CONTACT or _CLAMPED */",
+        "    double integral_limit;     /* clamp of |w|, N s (LF_INTEGRAL_CLAMPED) */",
+        "    double contact_threshold;  /* n.m above which the integral runs, N (LF_INTEGRAL_IN_CONTACT) */",
+        "    double approach_speed;     /* speed of the set point ramp, m/s; 0: no ramp */",
+    ]
+    if ns:
+        L += [
+            "    double sensor_A[LF_NS][LF_NS]; /* s_{j+1} = A s_j + B r_j */",
+            "    double sensor_B[LF_NS];",
+            "    double sensor_C[LF_NS];        /* m_j = C s_j + D r_j */",
+            "    double sensor_steady[LF_NS];   /* (I - A)^-1 B: the start at the first sample */",
+        ]
+    L += [
+        "    double sensor_D;",
+        "};",
+        "",
+        "struct lf_state {",
+        "    unsigned long j;           /* samples since the reset */",
+        "    int started;               /* 0 until the first lf_step after a reset */",
+        "    double x0[LF_M];           /* x of the first step: the start of the set point ramp, m */",
+        "    double w[LF_M];            /* force integral w, N s */",
+    ]
+    if ns:
+        L.append("    double sensor[LF_NS][LF_M]; /* sensor chain state, one column per force component */")
+    if delay:
+        L.append("    double u_held[LF_M];       /* u computed at the previous sample, N */")
+    L += ["};", ""]
+
+    init = [_lit(ctrl.kp), _lit(ctrl.kd), _lit(ctrl.kf), _lit(ctrl.ki), _lit(ctrl.sample_period),
+            _vec(ctrl.f_d), _vec(ctrl.normal), _vec(ctrl.x_target), str(INTEGRAL_CODES[ctrl.integral]),
+            _lit(ctrl.integral_limit), _lit(ctrl.contact_threshold), _lit(ctrl.approach_speed)]
+    if ns:
+        init += ["{" + ", ".join(_vec(row) for row in s.A) + "}", _vec(s.B), _vec(s.C), _vec(s.steady)]
+    init.append(_lit(s.D))
+    L += [
+        "/* The exported gains, task and settings (positional initialiser: valid C99 and C++). */",
+        "static inline const lf_params *lf_certified_params(void)",
+        "{",
+        "    static const lf_params params = {",
+        *(f"        {v}," for v in init[:-1]),
+        f"        {init[-1]}",
+        "    };",
+        "    return &params;",
+        "}",
+        "",
+        "/* Start again: w = 0, the ramp starts from the x of the next lf_step, the sensor chain from its sample. */",
+        "static inline void lf_reset(lf_state *s)",
+        "{",
+        "    int i;",
+        "    s->j = 0;",
+        "    s->started = 0;",
+        "    for (i = 0; i < LF_M; ++i) {",
+        "        s->x0[i] = 0.0;",
+        "        s->w[i] = 0.0;",
+        *(["        s->u_held[i] = 0.0;"] if delay else []),
+        "    }",
+    ]
+    if ns:
+        L += [
+            "    {",
+            "        int k;",
+            "        for (k = 0; k < LF_NS; ++k) {",
+            "            for (i = 0; i < LF_M; ++i) {",
+            "                s->sensor[k][i] = 0.0;",
+            "            }",
+            "        }",
+            "    }",
+        ]
+    L += [
+        "}",
+        "",
+        "/* One sample: x, xdot (m, m/s), f the raw contact force the arm exerts (N), g = g(x) (N) -> u (N). */",
+        "static inline void lf_step(const lf_params *p, lf_state *s, const double x[], const double xdot[],",
+        "                           const double f[], const double g[], double u[])",
+        "{",
+        "    double xd[LF_M];",
+        "    double fm[LF_M];",
+        *(["    double un[LF_M];"] if delay else []),
+        "    int i;",
+        *(["    int k;", "    int l;"] if ns else []),
+        "    if (!s->started) {",
+        "        for (i = 0; i < LF_M; ++i) {",
+        "            s->x0[i] = x[i];",
+        "        }",
+    ]
+    if ns:
+        L += [
+            "        for (k = 0; k < LF_NS; ++k) {",
+            "            for (i = 0; i < LF_M; ++i) {",
+            "                s->sensor[k][i] = p->sensor_steady[k] * f[i];",
+            "            }",
+            "        }",
+        ]
+    L += [
+        "        s->started = 1;",
+        "    }",
+        "    /* (1) set point */",
+        "    if (p->approach_speed > 0.0) {",
+        "        double l2 = 0.0;",
+        "        double len;",
+        "        for (i = 0; i < LF_M; ++i) {",
+        "            double d = p->x_target[i] - s->x0[i];",
+        "            l2 += d * d;",
+        "        }",
+        "        len = sqrt(l2);",
+        "        if (len == 0.0) {",
+        "            for (i = 0; i < LF_M; ++i) {",
+        "                xd[i] = p->x_target[i];",
+        "            }",
+        "        } else {",
+        "            double a = p->approach_speed * ((double)s->j * p->T) / len;",
+        "            if (a > 1.0) {",
+        "                a = 1.0;",
+        "            }",
+        "            for (i = 0; i < LF_M; ++i) {",
+        "                xd[i] = s->x0[i] + a * (p->x_target[i] - s->x0[i]);",
+        "            }",
+        "        }",
+        "    } else {",
+        "        for (i = 0; i < LF_M; ++i) {",
+        "            xd[i] = p->x_target[i];",
+        "        }",
+        "    }",
+        "    /* (2) sensor chain: m = C s + D r, then s = A s + B r */",
+    ]
+    if ns:
+        L += [
+            "    {",
+            "        double next[LF_NS][LF_M];",
+            "        for (i = 0; i < LF_M; ++i) {",
+            "            double acc = 0.0;",
+            "            for (k = 0; k < LF_NS; ++k) {",
+            "                acc += p->sensor_C[k] * s->sensor[k][i];",
+            "            }",
+            "            fm[i] = acc + p->sensor_D * f[i];",
+            "            for (k = 0; k < LF_NS; ++k) {",
+            "                double a = 0.0;",
+            "                for (l = 0; l < LF_NS; ++l) {",
+            "                    a += p->sensor_A[k][l] * s->sensor[l][i];",
+            "                }",
+            "                next[k][i] = a + p->sensor_B[k] * f[i];",
+            "            }",
+            "        }",
+            "        for (k = 0; k < LF_NS; ++k) {",
+            "            for (i = 0; i < LF_M; ++i) {",
+            "                s->sensor[k][i] = next[k][i];",
+            "            }",
+            "        }",
+            "    }",
+        ]
+    else:
+        L += [
+            "    for (i = 0; i < LF_M; ++i) {",
+            "        fm[i] = f[i];",
+            "    }",
+        ]
+    target = "un" if delay else "u"
+    L += [
+        "    /* (3) the law (16), generated from the derivation */",
+        "    for (i = 0; i < LF_M; ++i) {",
+        f"        {target}[i] = {C_LAW};",
+        "    }",
+    ]
+    if delay:  # [digital-loop] computation delay: apply the u of the previous sample
+        L += [
+            "    for (i = 0; i < LF_M; ++i) {",
+            "        u[i] = s->u_held[i];",
+            "        s->u_held[i] = un[i];",
+            "    }",
+        ]
+    L += [
+        "    /* (4) the force integral, held with the sample (rectangle rule) */",
+        "    if (p->integral == LF_INTEGRAL_IN_CONTACT) {",
+        "        double nm = 0.0;",
+        "        for (i = 0; i < LF_M; ++i) {",
+        "            nm += p->n[i] * fm[i];",
+        "        }",
+        "        if (nm > p->contact_threshold) {",
+        "            for (i = 0; i < LF_M; ++i) {",
+        "                s->w[i] = s->w[i] + p->T * (p->f_d[i] - fm[i]);",
+        "            }",
+        "        }",
+        "    } else {",
+        "        for (i = 0; i < LF_M; ++i) {",
+        "            s->w[i] = s->w[i] + p->T * (p->f_d[i] - fm[i]);",
+        "        }",
+        "        if (p->integral == LF_INTEGRAL_CLAMPED) {",
+        "            double w2 = 0.0;",
+        "            double norm;",
+        "            for (i = 0; i < LF_M; ++i) {",
+        "                w2 += s->w[i] * s->w[i];",
+        "            }",
+        "            norm = sqrt(w2);",
+        "            if (norm > p->integral_limit) {",
+        "                for (i = 0; i < LF_M; ++i) {",
+        "                    s->w[i] = s->w[i] * (p->integral_limit / norm);",
+        "                }",
+        "            }",
+        "        }",
+        "    }",
+        "    s->j += 1;",
+        "}",
+        "",
+        "#endif /* LYAPFORCE_CONTROLLER_H */",
+        "",
+    ]
+    return "\n".join(L)

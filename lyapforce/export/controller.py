@@ -1,0 +1,451 @@
+"""The digital controller a certificate covers, as data every exporter writes out.
+
+:func:`controller_export` turns a :class:`lyapforce.gains.workflow.Design` into a
+:class:`ControllerExport`: the gains of the law (16), the task (x_d, f_d = f_dn n), the
+sample period T, the integral variant of ``[controller]``, the set-point ramp, the force
+sensor chain as the analysis models it (the discrete matrices of
+:func:`lyapforce.analysis.sampled.sensor_chain`), and what the certificate covers (bounds,
+box, IK branches, stiffness range, T, what it does not cover), with the lyapforce version and
+the SHA-256 of the canonical problem JSON (:func:`problem_hash`).
+
+The loop it describes is the digital loop of :func:`lyapforce.simulation.simulate._run_digital`,
+sample ``j`` (``t_j = j T``), in this order (:data:`STEP_CONVENTION`, stated in every exported
+file and replayed against the simulator in the tests):
+
+1. set point: ``x_d(t_j) = x_0 + min(1, v t_j / L) (x_target - x_0)``, ``L = ‖x_target - x_0‖``,
+   with ``x_0`` the ``x`` of the first step after a reset (``x_d = x_target`` without a ramp);
+2. sensor chain: ``m_j = C s_j + D r_j``, ``s_{j+1} = A s_j + B r_j`` per force component, the
+   state starting at the steady state of the first raw sample ``r_0`` (``s_0 = (I - A)^-1 B r_0``);
+3. the law (16): ``u_j = -k_D ẋ_j + k_P (x_d - x_j) + g_j + f_d + k_F (f_d - m_j) + k_I w_j``;
+4. the integral: ``w_{j+1} = w_j + T (f_d - m_j)`` (``always``); only when ``nᵀ m_j >
+   threshold`` (``in_contact``); then scaled back to ``‖w‖ <= limit`` (``clamped``);
+   ``w_0 = 0``.
+
+``u_j`` is held over ``[t_j, t_{j+1})`` (zero-order hold).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from lyapforce.errors import SpecError
+from lyapforce.spec import Problem, to_dict
+from lyapforce.status import SamplePeriodStatus, theorem_scope
+
+__all__ = [
+    "INTEGRAL_CODES",
+    "STEP_CONVENTION",
+    "SIGN_CONVENTION",
+    "ControllerExport",
+    "SensorChain",
+    "controller_export",
+    "problem_document",
+    "canonical_problem_json",
+    "problem_hash",
+    "header_lines",
+    "ascii_text",
+]
+
+#: Integral variants of ``[controller] integral`` and their code in the exported controllers.
+INTEGRAL_CODES = {"always": 0, "in_contact": 1, "clamped": 2}
+
+#: The sign convention of f, said in the first lines of every exported file.
+SIGN_CONVENTION = (
+    "f is the paper's f: the force the manipulator exerts on the environment, in base axes. "
+    "A wrist force/torque sensor reads the reaction, -f: negate (and rotate to base axes) its "
+    "reading before passing it."
+)
+
+#: The order of one sample's updates (module docstring), said in every exported file.
+STEP_CONVENTION = (
+    "One call = one sample j (t_j = j T), in this order, exactly as lyapforce's digital loop: "
+    "(1) set point x_d = x0 + min(1, v t_j / L) (x_target - x0), L = |x_target - x0|, x0 = the x "
+    "of the first step after a reset (x_d = x_target when no approach speed limit is set); "
+    "(2) sensor chain on the raw force r_j = f: m_j = C s_j + D r_j, then s_{j+1} = A s_j + B r_j "
+    "(per component; delay line then filter; s starts at the steady state of the first sample); "
+    "(3) law (16): u = -k_D xdot + k_P (x_d - x) + g + f_d + k_F (f_d - m) + k_I w; "
+    "(4) integral w += T (f_d - m) (always; in_contact: only when n.m > threshold; clamped: then "
+    "w scaled back to |w| <= limit), w = 0 after a reset; u is held until the next sample (ZOH)."
+)
+
+
+@dataclass(frozen=True)
+class SensorChain:
+    """The force sensor's delay line and filter as ``m_j = C s_j + D r_j``, ``s_{j+1} = A s_j + B r_j``.
+
+    Attributes
+    ----------
+    A : tuple of tuple of float
+        ns x ns.
+    B, C : tuple of float
+        ns.
+    D : float
+    steady : tuple of float
+        ``(I - A)^-1 B``: the state at rest under a unit raw sample (the start).
+    cutoff_hz : float or None
+        Cut-off of the filter, Hz (None: no filter).
+    filter_order : int
+    damping : float
+    delay_samples : int
+    filter : str
+        ``"digital"``: the filter runs in the controller (in ``A, B, C, D``); ``"analog"``
+        ([digital-loop]): the hardware filters before sampling, the chain holds the delay only.
+    """
+
+    A: tuple[tuple[float, ...], ...]
+    B: tuple[float, ...]
+    C: tuple[float, ...]
+    D: float
+    steady: tuple[float, ...]
+    cutoff_hz: float | None
+    filter_order: int
+    damping: float
+    delay_samples: int
+    filter: str = "digital"
+
+    @property
+    def states(self) -> int:
+        """ns, the length of the chain's state per force component."""
+        return len(self.B)
+
+
+@dataclass(frozen=True)
+class ControllerExport:
+    """Everything an exported controller holds, and what its certificate covers.
+
+    Attributes
+    ----------
+    m : int
+        Operational dimension (3).
+    kp, kd, kf, ki : float
+        Gains of (16): N/m, N·s/m, dimensionless, 1/s.
+    sample_period : float
+        T, s.
+    f_d, normal, x_target : tuple of float
+        f_d = f_dn n (N), the plane's normal n (into the environment), x_d (m).
+    f_dn : float
+        Desired normal force, N.
+    integral : str
+        ``always``, ``in_contact`` or ``clamped``.
+    integral_limit, contact_threshold : float
+        N s (0 when not clamped) and N (the ``in_contact`` threshold).
+    approach_speed : float
+        Speed of the set-point ramp, m/s; 0: no ramp (x_d steps to x_target).
+    sensor : SensorChain
+    computation_delay : int
+        Samples between measuring and applying u (0 today).
+    certified : bool
+        Whether the gains are certified for this problem (the theorem's re-check and, at T,
+        the sampled-data loop); :attr:`forced` when exported without.
+    forced : bool
+        Exported with ``--force`` although not certified.
+    theorem_certified : bool
+        The theorem's verdict alone (conditions (41)-(43) re-checked: ``lyapforce check``'s).
+    verdict : str
+        The verdict in one line.
+    scope : tuple of str
+        What the certificate covers and does not cover, one statement per entry.
+    rho : float or None
+        ρ of the certificate, 1/s.
+    bounds : dict
+        λ_m, λ_M, Φ (kg) and how they were obtained.
+    problem : dict
+        :func:`problem_document` of the problem.
+    problem_name, problem_sha256, version : str
+    """
+
+    m: int
+    kp: float
+    kd: float
+    kf: float
+    ki: float
+    sample_period: float
+    f_d: tuple[float, ...]
+    normal: tuple[float, ...]
+    x_target: tuple[float, ...]
+    f_dn: float
+    integral: str
+    integral_limit: float
+    contact_threshold: float
+    approach_speed: float
+    sensor: SensorChain
+    certified: bool
+    forced: bool
+    verdict: str
+    scope: tuple[str, ...]
+    rho: float | None
+    bounds: dict[str, Any]
+    problem: dict[str, Any]
+    problem_name: str
+    problem_sha256: str
+    version: str
+    computation_delay: int = 0
+    theorem_certified: bool = False
+    gain_source: str = "tuned"
+    stiffness_range: tuple[float | None, float | None] = (None, None)
+    notes: tuple[str, ...] = field(default=())
+
+    @property
+    def gains(self) -> dict[str, float]:
+        """``{"kp": ..., "kd": ..., "kf": ..., "ki": ...}``."""
+        return {"kp": self.kp, "kd": self.kd, "kf": self.kf, "ki": self.ki}
+
+    @property
+    def banner(self) -> str:
+        """The line every file carries when the gains are exported without a certificate."""
+        if self.certified:
+            return ""
+        return ("NOT CERTIFIED: exported with --force; these gains fail the certificate "
+                f"({self.verdict}). Nothing below is covered by it.")
+
+
+# --------------------------------------------------------------------------- the problem
+def problem_document(problem: Problem) -> dict[str, Any]:
+    """The problem as a problem-file document: what :func:`lyapforce.spec.problem_from_dict` reads.
+
+    Values that are not set are left out (TOML has no null); gain limits are ``{min, max}``.
+
+    Parameters
+    ----------
+    problem : Problem
+
+    Returns
+    -------
+    dict
+        ``problem_from_dict(problem_document(p)) == p``.
+    """
+    def strip(v: Any) -> Any:
+        if isinstance(v, dict):
+            return {k: strip(x) for k, x in v.items() if x is not None}
+        return v
+
+    doc = strip(to_dict(problem))
+    doc["limits"] = {k: {"min": r["lo"], "max": r["hi"]} for k, r in doc["limits"].items()}
+    return doc
+
+
+def canonical_problem_json(problem: Problem) -> str:
+    """The canonical JSON of a problem: :func:`problem_document`, sorted keys, no spaces.
+
+    Parameters
+    ----------
+    problem : Problem
+
+    Returns
+    -------
+    str
+    """
+    return json.dumps(problem_document(problem), sort_keys=True, separators=(",", ":"),
+                      ensure_ascii=False, allow_nan=False)
+
+
+def problem_hash(problem: Problem) -> str:
+    """SHA-256 (hex) of :func:`canonical_problem_json` (UTF-8).
+
+    Parameters
+    ----------
+    problem : Problem
+
+    Returns
+    -------
+    str
+    """
+    return hashlib.sha256(canonical_problem_json(problem).encode("utf-8")).hexdigest()
+
+
+# --------------------------------------------------------------------------- the export
+def _sensor_chain(problem: Problem, T: float) -> SensorChain:
+    """The chain of :func:`lyapforce.analysis.sampled.sensor_chain`, as :func:`_run_digital` starts it."""
+    spec = problem.sensor
+    # [digital-loop]: with `[sensor] filter = "analog"` the filter is the hardware's (before the
+    # sampler): the exported chain is the delay line alone, and every file states the filter the
+    # hardware must provide (cut-off, order, damping: the fields kept below).
+    kind = getattr(spec, "filter", "digital")
+    chain_spec = spec if kind == "digital" else replace(spec, cutoff_hz=None)
+    if chain_spec.cutoff_hz is None and chain_spec.delay_samples == 0:
+        A = np.zeros((0, 0))
+        B = np.zeros(0)
+        C = np.zeros(0)
+        D = 1.0
+        ss = np.zeros(0)
+    else:
+        from lyapforce.analysis.sampled import sensor_chain
+
+        As, Bs, Cs, Ds = sensor_chain(chain_spec, T)
+        ss = np.linalg.solve(np.eye(As.shape[0]) - As, Bs)[:, 0]
+        A, B, C, D = As, Bs[:, 0], Cs[0], float(Ds[0, 0])
+    return SensorChain(
+        A=tuple(tuple(float(v) for v in row) for row in A), B=tuple(float(v) for v in B),
+        C=tuple(float(v) for v in C), D=float(D), steady=tuple(float(v) for v in ss),
+        cutoff_hz=spec.cutoff_hz, filter_order=int(spec.filter_order), damping=float(spec.damping),
+        delay_samples=int(spec.delay_samples), filter=kind,
+    )
+
+
+def _scope_lines(design: Any, T: float) -> tuple[str, ...]:
+    """What the certificate covers for the exported controller, and what it does not."""
+    problem = design.problem
+    kind = design.bounds.kind
+    b = design.plant
+    env = problem.environment
+    scope = theorem_scope(kind, certified=design.certified)
+    lines = [f"theorem: {scope.describe()}"]
+    lm = "unbounded below" if b.lambda_min is None else f"lambda_m = {b.lambda_min:.6g} kg"
+    lines.append(f"bounds ({kind}): lambda_M = {b.lambda_max:.6g} kg, Phi = {b.phi:.6g} kg, {lm}")
+    res = design.bounds.result
+    ws = getattr(res, "workspace", None)
+    if ws is not None and problem.robot is not None:
+        box = ", ".join(f"{c} in [{lo:.6g}, {hi:.6g}]" for c, lo, hi in zip("xyz", ws.lower, ws.upper, strict=True))
+        branches = [br.name for br in getattr(res, "branches", ())] or [ws.branch]
+        lines.append(f"arm {problem.robot.name} over the box {box} m, |e| <= {ws.e_max:.6g} m, "
+                     f"IK branch(es) {', '.join(branches)}")
+    if env.stiffness_min is not None:
+        lines.append(f"environment stiffness k in [{env.stiffness_min:.6g}, {env.stiffness_max:.6g}] N/m "
+                     f"(plane normal n = {list(env.normal)}, through {list(env.point)})")
+    lines.append(f"sample period T = {T:.6g} s: {design.sample_period.describe()}")
+    lines.append(
+        "not covered: contact losses and the impact (the theorem assumes permanent contact), "
+        "noise, actuator limits and torque-rate saturation, a different T, filter or delay, "
+        "a model of B outside the bounds, and any change to this law (a different controller "
+        "with these numbers is not certified)."
+    )
+    return tuple(lines)
+
+
+def controller_export(design: Any, *, forced: bool = False, m: int = 3, digital: bool = True) -> ControllerExport:
+    """The controller of a design, as every exporter writes it.
+
+    Parameters
+    ----------
+    design : Design
+        :func:`lyapforce.gains.workflow.design` of the problem (tuned or given gains).
+    forced : bool
+        The caller exports gains that are not certified (every file then says so).
+    m : int
+        Operational dimension; only 3 (the paper's translational case) is exported today.
+    digital : bool
+        The export is a digital controller (C, Python): the problem must give T > 0. Parameter
+        files accept T = 0 (a continuous-time design).
+
+    Returns
+    -------
+    ControllerExport
+
+    Raises
+    ------
+    SpecError
+        No sample period (the controller is digital), or m other than 3.
+    """
+    from lyapforce import __version__
+
+    if m != 3:
+        raise SpecError("m", "only m = 3 (position) is exported; the 6-DOF law is not derived yet.")
+    problem = design.problem
+    T = float(problem.simulation.sample_period)
+    if digital and not (T > 0 and math.isfinite(T)):
+        raise SpecError(
+            "simulation.sample_period",
+            "the exported controller is digital: give the controller's sample period T > 0 s "
+            "(simulation.sample_period in the problem file, e.g. 0.001 for 1 kHz).",
+        )
+    env, task, cspec = problem.environment, problem.task, problem.controller
+    n = tuple(float(v) for v in env.n)
+    f_dn = float(task.force)
+    certified = bool(design.certified) and design.sample_period is not SamplePeriodStatus.VIOLATED
+    verdict = ("CERTIFIED" if design.certified else "NOT certified") + " by the theorem's conditions (41)-(43)"
+    verdict += f"; sample period {design.sample_period}"
+    b = design.plant
+    return ControllerExport(
+        m=m, kp=float(design.gains.kp), kd=float(design.gains.kd), kf=float(design.gains.kf),
+        ki=float(design.gains.ki), sample_period=T, f_d=tuple(f_dn * v for v in n), normal=n,
+        x_target=tuple(float(v) for v in task.position), f_dn=f_dn, integral=cspec.integral,
+        integral_limit=float(cspec.integral_limit or 0.0), contact_threshold=float(cspec.threshold(f_dn)),
+        approach_speed=float(cspec.approach_speed_limit or 0.0), sensor=_sensor_chain(problem, T),
+        computation_delay=int(getattr(cspec, "computation_delay", 0)),
+        theorem_certified=bool(design.certified),
+        certified=certified, forced=bool(forced and not certified), verdict=verdict,
+        scope=_scope_lines(design, T), rho=design.rho,
+        bounds={"lambda_min": b.lambda_min, "lambda_max": b.lambda_max, "phi": b.phi,
+                "kind": str(design.bounds.kind)},
+        problem=problem_document(problem), problem_name=problem.name,
+        problem_sha256=problem_hash(problem), version=__version__, gain_source=str(design.source),
+        stiffness_range=(env.stiffness_min, env.stiffness_max),
+    )
+
+
+_ASCII = {"λ": "lambda", "Φ": "Phi", "ρ": "rho", "‖": "|", "⪯": "<=", "≤": "<=", "≥": ">=", "∈": "in",
+          "—": "-", "–": "-", "ẋ": "xdot", "ᵀ": "^T", "⁻¹": "^-1", "·": " ", "√": "sqrt", "×": "x",
+          "’": "'", "“": '"', "”": '"', "→": "->", "∫": "integral"}
+
+
+def ascii_text(text: str) -> str:
+    """``text`` in ASCII (the C header's comments): Greek letters and symbols spelled out."""
+    for k, v in _ASCII.items():
+        text = text.replace(k, v)
+    return text.encode("ascii", "replace").decode("ascii")
+
+
+def header_lines(ctrl: ControllerExport) -> list[str]:
+    """The comment block every exported file starts with, as plain lines (no comment marks).
+
+    The sign convention of f first, then the banner of an uncertified export, provenance
+    (lyapforce version, problem and its SHA-256), units, the update convention of one sample,
+    the sensor (and, for an analog filter, what the hardware must provide), and the scope.
+
+    Parameters
+    ----------
+    ctrl : ControllerExport
+
+    Returns
+    -------
+    list of str
+    """
+    s = ctrl.sensor
+    lines = [SIGN_CONVENTION, ""]
+    if ctrl.banner:
+        lines += [ctrl.banner, ""]
+    lines += [
+        f"Generated by lyapforce {ctrl.version} from the problem {ctrl.problem_name!r}, "
+        f"sha256 of its canonical JSON {ctrl.problem_sha256}.",
+        f"Verdict: {ctrl.verdict}."
+        + ("" if ctrl.rho is None else f" rho = {ctrl.rho!r} 1/s."),
+        "",
+        f"Law (16), m = {ctrl.m}: k_P = {ctrl.kp!r} N/m, k_D = {ctrl.kd!r} N s/m, k_F = {ctrl.kf!r}, "
+        f"k_I = {ctrl.ki!r} 1/s; f_d = f_dn n with f_dn = {ctrl.f_dn!r} N; T = {ctrl.sample_period!r} s.",
+        "Units: SI. x in m, xdot in m/s, f, g and u in N, the integral w in N s, T in s.",
+        "Inputs: x, xdot the operational coordinates and velocity; f the raw measured contact "
+        "force (the sensor chain runs inside); g = g(x), gravity in operational space (a caller "
+        "that compensates gravity in joint space passes g = 0 and adds g_Q itself). Output: u, "
+        "the commanded operational force of (2); apply tau = J_x^T u.",
+        "",
+        STEP_CONVENTION,
+        "",
+        f"Integral variant: {ctrl.integral}"
+        + (f" (threshold n.m > {ctrl.contact_threshold!r} N)" if ctrl.integral == "in_contact" else "")
+        + (f" (limit {ctrl.integral_limit!r} N s)" if ctrl.integral == "clamped" else "") + ". "
+        + ("Set point ramp at " + repr(ctrl.approach_speed) + " m/s." if ctrl.approach_speed > 0
+           else "No set point ramp: x_d = x_target from the first sample."),
+    ]
+    if s.filter == "analog":
+        order = "first" if s.filter_order == 1 else f"second (damping {s.damping!r})"
+        lines.append(
+            f"Force filter: NOT implemented here. The hardware must provide an analog {order}-order "
+            f"low-pass filter with cut-off {s.cutoff_hz!r} Hz before the sampler; the controller "
+            f"implements the delay of {s.delay_samples} sample(s) only.")
+    elif s.cutoff_hz is not None:
+        order = "first order" if s.filter_order == 1 else f"second order, damping {s.damping!r}"
+        lines.append(f"Force filter: digital, {order}, cut-off {s.cutoff_hz!r} Hz (ZOH equivalent at T), "
+                     f"after a delay of {s.delay_samples} sample(s).")
+    else:
+        lines.append(f"Force sensor: no filter, delay {s.delay_samples} sample(s).")
+    if ctrl.computation_delay:
+        lines.append(f"Computation delay: the u computed at sample j is applied at sample j + "
+                     f"{ctrl.computation_delay} (u = 0 until then after a reset).")
+    lines += ["", "What the certificate covers (and does not):", *(f"- {t}" for t in ctrl.scope)]
+    return lines

@@ -1,0 +1,177 @@
+"""Generate ``lyapforce/export/_law.py``: the law (16) printed as C99 and as Python, per component.
+
+Run ``python -m lyapforce.export.lawgen`` after any change to the derivation's law (16)
+(:func:`lyapforce.derivation.symbolic._control_laws`, object ``"law_16"``); a test
+regenerates the text and requires it equal to the shipped module, as for
+``lyapforce/derivation/_derived.py``. The exporters of :mod:`lyapforce.export` read the
+shipped text only (the derivation takes seconds; an export must not).
+
+The law is printed from the derivation's sympy expression, never retyped: sympy's
+``C99CodePrinter`` for the C header and ``PythonCodePrinter`` for the Python module. The law
+(16) acts component by component (scalar gains): :func:`law_component` checks that every row of
+the derived 3x1 law is row 0 with its own components' symbols, and prints row 0 with the
+component index ``i``, so that the exported controller loops over ``i < LF_M`` for any m.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import sympy as sp
+from sympy.printing.c import C99CodePrinter
+from sympy.printing.pycode import PythonCodePrinter
+
+__all__ = ["LAW_OBJECT", "law_component", "law_texts", "module_source", "write_module", "main"]
+
+#: The derivation object exported: u of the law (16) in operational space.
+LAW_OBJECT = "law_16"
+
+#: Name of each vector argument of the law in the generated code (component ``i``).
+#: ``f`` is the force after the sensor chain, ``w`` the force integral, ``x_d`` the set point
+#: after the ramp; ``f_d`` is a parameter of the exported controller.
+_C_VECTORS = {"x": "x[i]", "xdot": "xdot[i]", "x_d": "xd[i]", "f_d": "p->f_d[i]", "f": "fm[i]",
+              "w": "s->w[i]", "g": "g[i]"}
+_C_SCALARS = {"kp": "p->kp", "kd": "p->kd", "kf": "p->kf", "ki": "p->ki"}
+_PY_VECTORS = {"x": "x[i]", "xdot": "xdot[i]", "x_d": "xd[i]", "f_d": "p.f_d[i]", "f": "fm[i]",
+               "w": "s.w[i]", "g": "g[i]"}
+_PY_SCALARS = {"kp": "p.kp", "kd": "p.kd", "kf": "p.kf", "ki": "p.ki"}
+
+
+def law_component(expr: sp.Matrix, symbols: Any) -> sp.Expr:
+    """Row 0 of the law, after checking that every row is row 0 in its own components.
+
+    Parameters
+    ----------
+    expr : sympy Matrix
+        The law, m x 1.
+    symbols : namespace
+        The derivation's symbols (:func:`lyapforce.derivation.symbolic._make_symbols`).
+
+    Returns
+    -------
+    sympy Expr
+
+    Raises
+    ------
+    ValueError
+        If a row couples components (then the law cannot be printed per component).
+    """
+    rows = expr.rows
+    for r in range(1, rows):
+        sub = {getattr(symbols, name)[r]: getattr(symbols, name)[0] for name in _C_VECTORS}
+        if sp.expand(expr[r].xreplace(sub) - expr[0]) != 0:
+            raise ValueError(f"row {r} of the law is not row 0 in its own components")
+    return expr[0]
+
+
+class _Names:
+    def __init__(self, names: dict[sp.Symbol, str]) -> None:
+        self._names = names
+
+    def _print_Symbol(self, expr: sp.Symbol) -> str:  # noqa: N802 - sympy's printer API
+        return self._names[expr]
+
+
+class _C(_Names, C99CodePrinter):
+    def __init__(self, names: dict[sp.Symbol, str]) -> None:
+        C99CodePrinter.__init__(self)
+        _Names.__init__(self, names)
+
+
+class _Py(_Names, PythonCodePrinter):
+    def __init__(self, names: dict[sp.Symbol, str]) -> None:
+        PythonCodePrinter.__init__(self)
+        _Names.__init__(self, names)
+
+
+def law_texts(d: Any = None) -> dict[str, str]:
+    """The right-hand side of ``u[i] = ...`` of the law (16), as C99 and as Python.
+
+    Parameters
+    ----------
+    d : Derivation, optional
+        Default :func:`lyapforce.derivation.symbolic.derive` (run in this process).
+
+    Returns
+    -------
+    dict
+        ``{"c": ..., "python": ...}``: expressions in the names of the generated controllers
+        (``p->kp``, ``x[i]``, ``fm[i]`` the filtered force, ``s->w[i]`` the integral, ...).
+    """
+    from lyapforce.derivation.symbolic import _make_symbols, derive
+
+    d = derive() if d is None else d
+    S = _make_symbols()
+    row = law_component(sp.Matrix(d.objects[LAW_OBJECT]), S)
+
+    def names(vectors: dict[str, str], scalars: dict[str, str]) -> dict[sp.Symbol, str]:
+        out = {getattr(S, k): v for k, v in scalars.items()}
+        out.update({getattr(S, k)[0]: v for k, v in vectors.items()})
+        unknown = row.free_symbols - set(out)
+        if unknown:
+            raise ValueError(f"law (16) holds symbols {sorted(map(str, unknown))} the export does not know")
+        return out
+
+    return {"c": _C(names(_C_VECTORS, _C_SCALARS)).doprint(row),
+            "python": _Py(names(_PY_VECTORS, _PY_SCALARS)).doprint(row)}
+
+
+def module_source(d: Any = None) -> str:
+    """The full text of ``lyapforce/export/_law.py``.
+
+    Parameters
+    ----------
+    d : Derivation, optional
+        Default: a fresh derivation.
+
+    Returns
+    -------
+    str
+    """
+    texts = law_texts(d)
+    digest = hashlib.sha256((texts["c"] + "\n" + texts["python"]).encode("utf-8")).hexdigest()
+    return "\n".join([
+        '"""The law (16), u_i, printed from the derivation by ``python -m lyapforce.export.lawgen``: do not edit."""',
+        "",
+        f"C_LAW = {texts['c']!r}",
+        f"PYTHON_LAW = {texts['python']!r}",
+        f"LAW_HASH = {digest!r}",
+        "",
+    ])
+
+
+def write_module(path: Path | None = None) -> Path:
+    """Write :func:`module_source` atomically to ``path`` (default the package's ``_law.py``).
+
+    Returns
+    -------
+    Path
+    """
+    target = Path(__file__).resolve().parent / "_law.py" if path is None else path
+    text = module_source()
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=".law-", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, target)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return target
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m lyapforce.export.lawgen``: regenerate the shipped law text."""
+    print(f"wrote {write_module()}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

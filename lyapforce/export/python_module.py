@@ -1,0 +1,162 @@
+"""``--format python``: the digital controller as one dependency-free Python module.
+
+The reference for the C header (:mod:`lyapforce.export.c_header`): the same parameters, the
+same state and the same order of updates (:data:`lyapforce.export.controller.STEP_CONVENTION`),
+the law (16) printed from the derivation by sympy's Python printer (:mod:`lyapforce.export._law`).
+The module imports only :mod:`math`.
+"""
+
+from __future__ import annotations
+
+from lyapforce.export._law import LAW_HASH, PYTHON_LAW
+from lyapforce.export.controller import INTEGRAL_CODES, ControllerExport, header_lines
+
+__all__ = ["FILE_NAME", "python_module"]
+
+#: The file the Python exporter writes.
+FILE_NAME = "lyapforce_controller.py"
+
+_BODY = '''
+import math
+
+M = {m}
+NS = {ns}
+COMPUTATION_DELAY = {delay}
+CERTIFIED = {certified}
+INTEGRAL_ALWAYS, INTEGRAL_IN_CONTACT, INTEGRAL_CLAMPED = {codes}
+
+
+class Params:
+    """The exported gains, task and settings (SI units; see the comment above)."""
+
+    __slots__ = ("kp", "kd", "kf", "ki", "T", "f_d", "n", "x_target", "integral", "integral_limit",
+                 "contact_threshold", "approach_speed", "sensor_A", "sensor_B", "sensor_C",
+                 "sensor_steady", "sensor_D")
+
+    def __init__(self, **values):
+        for key in self.__slots__:
+            setattr(self, key, values[key])
+
+
+class State:
+    """The controller's state: samples since the reset, the ramp start x0, the integral w, the sensor chain."""
+
+    __slots__ = ("j", "started", "x0", "w", "sensor", "u_held")
+
+    def __init__(self):
+        reset(self)
+
+
+def certified_params():
+    """The exported parameters (a new object each call)."""
+    return Params(
+        kp={kp!r}, kd={kd!r}, kf={kf!r}, ki={ki!r}, T={T!r},
+        f_d={f_d!r}, n={n!r}, x_target={x_target!r},
+        integral={integral!r}, integral_limit={integral_limit!r},
+        contact_threshold={contact_threshold!r}, approach_speed={approach_speed!r},
+        sensor_A={A!r}, sensor_B={B!r}, sensor_C={C!r}, sensor_steady={steady!r}, sensor_D={D!r},
+    )
+
+
+def reset(s):
+    """Start again: w = 0; the ramp starts from the x of the next step, the sensor chain from its sample."""
+    s.j = 0
+    s.started = False
+    s.x0 = [0.0] * M
+    s.w = [0.0] * M
+    s.sensor = [[0.0] * M for _ in range(NS)]
+    s.u_held = [0.0] * M
+
+
+def step(p, s, x, xdot, f, g):
+    """One sample: x, xdot (m, m/s), f the raw contact force the arm exerts (N), g = g(x) (N); returns u (N)."""
+    if not s.started:
+        s.x0 = [float(x[i]) for i in range(M)]
+        s.sensor = [[p.sensor_steady[k] * f[i] for i in range(M)] for k in range(NS)]
+        s.started = True
+    # (1) set point
+    if p.approach_speed > 0.0:
+        l2 = 0.0
+        for i in range(M):
+            d = p.x_target[i] - s.x0[i]
+            l2 += d * d
+        length = math.sqrt(l2)
+        if length == 0.0:
+            xd = list(p.x_target)
+        else:
+            a = min(1.0, p.approach_speed * (s.j * p.T) / length)
+            xd = [s.x0[i] + a * (p.x_target[i] - s.x0[i]) for i in range(M)]
+    else:
+        xd = list(p.x_target)
+    # (2) sensor chain: m = C s + D r, then s = A s + B r
+    if NS:
+        fm = [0.0] * M
+        nxt = [[0.0] * M for _ in range(NS)]
+        for i in range(M):
+            acc = 0.0
+            for k in range(NS):
+                acc += p.sensor_C[k] * s.sensor[k][i]
+            fm[i] = acc + p.sensor_D * f[i]
+            for k in range(NS):
+                a = 0.0
+                for l in range(NS):
+                    a += p.sensor_A[k][l] * s.sensor[l][i]
+                nxt[k][i] = a + p.sensor_B[k] * f[i]
+        s.sensor = nxt
+    else:
+        fm = [float(f[i]) for i in range(M)]
+    # (3) the law (16), generated from the derivation
+    u = [{law} for i in range(M)]
+    if COMPUTATION_DELAY:  # apply the u of the previous sample
+        u, s.u_held = s.u_held, u
+    # (4) the force integral, held with the sample (rectangle rule)
+    if p.integral == INTEGRAL_IN_CONTACT:
+        nm = 0.0
+        for i in range(M):
+            nm += p.n[i] * fm[i]
+        if nm > p.contact_threshold:
+            s.w = [s.w[i] + p.T * (p.f_d[i] - fm[i]) for i in range(M)]
+    else:
+        s.w = [s.w[i] + p.T * (p.f_d[i] - fm[i]) for i in range(M)]
+        if p.integral == INTEGRAL_CLAMPED:
+            w2 = 0.0
+            for i in range(M):
+                w2 += s.w[i] * s.w[i]
+            norm = math.sqrt(w2)
+            if norm > p.integral_limit:
+                s.w = [s.w[i] * (p.integral_limit / norm) for i in range(M)]
+    s.j += 1
+    return u
+'''
+
+
+def python_module(ctrl: ControllerExport) -> str:
+    """The module ``lyapforce_controller.py`` of one exported controller.
+
+    Parameters
+    ----------
+    ctrl : ControllerExport
+
+    Returns
+    -------
+    str
+    """
+    s = ctrl.sensor
+    head = ["lyapforce_controller - the certified digital force/position controller, law (16), "
+            "exactly as lyapforce analysed it (the reference of the C header).", "",
+            *header_lines(ctrl), "",
+            "API: certified_params(), State() (reset on creation), reset(state), "
+            "step(params, state, x, xdot, f, g) -> u, once per sample period T. Only `math`.",
+            f"Law text sha256 {LAW_HASH} (printed from the derivation by sympy's Python printer)."]
+    doc = "\n".join(head).replace("\\", "\\\\").replace('"""', "'''")
+    body = _BODY.format(
+        m=ctrl.m, ns=s.states, delay=int(ctrl.computation_delay), certified=bool(ctrl.certified),
+        codes=", ".join(str(INTEGRAL_CODES[k]) for k in ("always", "in_contact", "clamped")),
+        kp=ctrl.kp, kd=ctrl.kd, kf=ctrl.kf, ki=ctrl.ki, T=ctrl.sample_period,
+        f_d=list(ctrl.f_d), n=list(ctrl.normal), x_target=list(ctrl.x_target),
+        integral=INTEGRAL_CODES[ctrl.integral], integral_limit=ctrl.integral_limit,
+        contact_threshold=ctrl.contact_threshold, approach_speed=ctrl.approach_speed,
+        A=[list(r) for r in s.A], B=list(s.B), C=list(s.C), steady=list(s.steady), D=s.D,
+        law=PYTHON_LAW,
+    )
+    return '"""' + doc + '\n"""\n' + body

@@ -1,0 +1,118 @@
+"""The one table of exporters: format name -> what it writes, and the documents of this layer.
+
+Each exporter turns a :class:`lyapforce.export.controller.ControllerExport` into the files of
+one format (``{file name: text}``); ``lyapforce export --format NAME`` looks the name up here and
+nowhere else. :data:`DOCUMENTS` lists this layer's other machine-readable documents
+(``report.json``, written by ``tune --report`` and ``report``), each with its schema.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from lyapforce.errors import SpecError
+from lyapforce.export import c_header, parameters, python_module, vendors
+from lyapforce.export.controller import ControllerExport
+
+__all__ = ["Exporter", "EXPORTERS", "Document", "DOCUMENTS", "exporter", "export_files"]
+
+
+@dataclass(frozen=True)
+class Exporter:
+    """One export format.
+
+    Attributes
+    ----------
+    name : str
+        The ``--format`` value.
+    description : str
+        What it writes, for ``--help`` and errors.
+    files : callable
+        ``ControllerExport -> {file name: text}``; raises :class:`SpecError` when refused.
+    digital : bool
+        The format is the digital controller itself (needs a sample period T > 0).
+    refused : str or None
+        Why this target is refused (no honest mapping exists); None for a real exporter.
+    """
+
+    name: str
+    description: str
+    files: Callable[[ControllerExport], dict[str, str]]
+    digital: bool = False
+    refused: str | None = None
+
+    def write(self, ctrl: ControllerExport, folder: str | Path) -> list[Path]:
+        """Write this format's files into ``folder`` as one atomic unit.
+
+        Returns
+        -------
+        list of Path
+        """
+        from lyapforce.runtime.io import atomic_write_many
+
+        return atomic_write_many({Path(folder) / name: text for name, text in self.files(ctrl).items()})
+
+
+@dataclass(frozen=True)
+class Document:
+    """A machine-readable document of the export layer that is not a controller export."""
+
+    name: str
+    module: str
+    schema: Path
+    description: str
+
+
+def _one(name: str, fn: Callable[[ControllerExport], str]) -> Callable[[ControllerExport], dict[str, str]]:
+    return lambda ctrl: {name: fn(ctrl)}
+
+
+#: The exporters, by ``--format`` name, in ``--help`` order.
+EXPORTERS: dict[str, Exporter] = {e.name: e for e in (
+    Exporter("c", "header-only C99 controller (lyapforce_controller.h)",
+             _one(c_header.FILE_NAME, c_header.c_header), digital=True),
+    Exporter("python", "dependency-free Python controller (lyapforce_controller.py)",
+             _one(python_module.FILE_NAME, python_module.python_module), digital=True),
+    Exporter("json", "parameter set with units, scope, version and hash (lyapforce_parameters.json)",
+             _one("lyapforce_parameters.json", parameters.json_text)),
+    Exporter("yaml", "the same parameter set as YAML (lyapforce_parameters.yaml)",
+             _one("lyapforce_parameters.yaml", parameters.yaml_text)),
+    Exporter("franka", "Franka Cartesian impedance example's compliance parameters (exact k_P only)",
+             _one("franka_cartesian_impedance.yaml", vendors.franka_impedance)),
+    Exporter("ros2-admittance", "ros2_controllers admittance_controller parameters (approximate)",
+             _one("ros2_admittance_controller.yaml", vendors.ros2_admittance)),
+    Exporter("fzi-compliance", "FZI cartesian_controllers compliance stiffness (approximate)",
+             _one("fzi_cartesian_compliance.yaml", vendors.fzi_compliance)),
+    Exporter("ur-force-mode", "refused: UR force_mode exposes no gain of the law",
+             _one("ur_force_mode.txt", vendors.ur_force_mode), refused=vendors.UR_FORCE_MODE_REASON),
+)}
+
+#: The other documents of this layer.
+DOCUMENTS: dict[str, Document] = {
+    "report.json": Document("report.json", "lyapforce.export.report_json",
+                            Path(__file__).resolve().parents[1] / "data" / "report.schema.json",
+                            "the main job's machine-readable result (tune --report, report)"),
+    "parameters": Document("lyapforce_parameters.json/.yaml", "lyapforce.export.parameters",
+                           parameters.SCHEMA_PATH, "an exported controller's parameter set"),
+}
+
+
+def exporter(name: str) -> Exporter:
+    """The exporter of ``--format name``.
+
+    Raises
+    ------
+    SpecError
+        For an unknown name, listing the known ones.
+    """
+    try:
+        return EXPORTERS[name]
+    except KeyError:
+        raise SpecError("--format", f"unknown format {name!r}; choose one of {', '.join(EXPORTERS)}.") from None
+
+
+def export_files(name: str, ctrl: ControllerExport) -> dict[str, str]:
+    """The files of format ``name`` for ``ctrl`` (``{file name: text}``), without writing them."""
+    return exporter(name).files(ctrl)
