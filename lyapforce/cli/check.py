@@ -14,7 +14,6 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from lyapforce.cli._common import (
-    GivenGainsProblemArg,
     JsonFlag,
     Overrides,
     QuietFlag,
@@ -45,6 +44,17 @@ __all__ = ["register", "check_command", "render_check", "check_json", "render_he
 EXIT_CERTIFIED = 0
 #: Exit code of ``check`` when the gains are valid input but not certified (2 is bad input).
 EXIT_NOT_CERTIFIED = 1
+
+#: The problem argument of check: a TOML problem file or an exported parameter file.
+CheckProblemArg = Annotated[
+    Path | None,
+    typer.Argument(
+        help="TOML problem file (gains, bounds or robot, stiffness range, limits), or a parameter file "
+        "written by `lyapforce export --format json|yaml` (its problem and gains). Without it no "
+        "problem is assumed: give the four gains and both --lambda-max and --phi.",
+        show_default=False,
+    ),
+]
 
 #: What each condition says, for the text output.
 CONDITION_TEXT = {
@@ -237,7 +247,7 @@ def check_json(res: CheckResult) -> dict:
 @guarded
 @override_flags()
 def check_command(
-    problem: GivenGainsProblemArg = None,
+    problem: CheckProblemArg = None,
     flags: Overrides = Overrides(),  # noqa: B008 - the override flags (override_flags)
     rho: Annotated[float | None, typer.Option("--rho", help="Use this ρ (1/s) instead of the rule.")] = None,
     as_json: JsonFlag = False,
@@ -257,7 +267,7 @@ def check_command(
     if problem is None:
         bounds, kind, stiffness, table = flags.plant_bounds(), BoundsKind.GIVEN, flags.stiffness(), None
     else:
-        prob = flags.load(problem)
+        prob = _load_checked_problem(problem, flags)
         pb = problem_bounds(prob, show_progress=False if (quiet or as_json) else None)
         bounds, kind, table = pb.plant, pb.kind, prob.gains
         stiffness = (prob.environment.stiffness_min, prob.environment.stiffness_max)
@@ -306,6 +316,27 @@ def check_command(
         typer.echo(render_linearized(lin))
     if not res.certified:
         raise typer.Exit(EXIT_NOT_CERTIFIED)
+
+
+#: Suffixes of an exported parameter file (``lyapforce export --format json|yaml``).
+EXPORTED_SUFFIXES = (".json", ".yaml", ".yml")
+
+
+def _load_checked_problem(path: Path, flags: Overrides):  # noqa: ANN202 - Problem
+    """The problem of a TOML file, or of an exported parameter file with its gains as ``[gains]``.
+
+    An exported file (``.json``, ``.yaml``, ``.yml``) is read without evaluating anything
+    (:func:`lyapforce.export.parameters.load_parameter_file`): its problem, hash-checked, and
+    its gains; the override flags apply as to a problem file.
+    """
+    if Path(path).suffix.lower() not in EXPORTED_SUFFIXES:
+        return flags.load(path)
+    from dataclasses import replace
+
+    from lyapforce.export.parameters import load_parameter_file
+
+    exported = load_parameter_file(path)
+    return flags.apply(replace(exported.problem, gains=exported.gains))
 
 
 def linearized_json(lin) -> dict:  # noqa: ANN001 - LinearizedVerdict, imported lazily

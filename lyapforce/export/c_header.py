@@ -126,6 +126,8 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
         "    int started;               /* 0 until the first lf_step after a reset */",
         "    double x0[LF_M];           /* x of the first step: the start of the set point ramp, m */",
         "    double w[LF_M];            /* force integral w, N s */",
+        "    double fm[LF_M];           /* the last step's force after the sensor chain, N (for logging) */",
+        "    double xd[LF_M];           /* the last step's set point x_d, m (for logging) */",
     ]
     if ns:
         L.append("    double sensor[LF_NS][LF_M]; /* sensor chain state, one column per force component */")
@@ -159,6 +161,8 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
         "    for (i = 0; i < LF_M; ++i) {",
         "        s->x0[i] = 0.0;",
         "        s->w[i] = 0.0;",
+        "        s->fm[i] = 0.0;",
+        "        s->xd[i] = 0.0;",
         *(["        s->u_held[i] = 0.0;"] if delay else []),
         "    }",
     ]
@@ -276,6 +280,10 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
             "    }",
         ]
     L += [
+        "    for (i = 0; i < LF_M; ++i) {",
+        "        s->fm[i] = fm[i];",
+        "        s->xd[i] = xd[i];",
+        "    }",
         "    /* (4) the force integral, held with the sample (rectangle rule) */",
         "    if (p->integral == LF_INTEGRAL_IN_CONTACT) {",
         "        double nm = 0.0;",

@@ -62,7 +62,12 @@ def law_component(expr: sp.Matrix, symbols: Any) -> sp.Expr:
         If a row couples components (then the law cannot be printed per component).
     """
     rows = expr.rows
-    for r in range(1, rows):
+    scalars = {getattr(symbols, name) for name in _C_SCALARS}
+    for r in range(rows):
+        own = scalars | {getattr(symbols, name)[r] for name in _C_VECTORS}
+        if not expr[r].free_symbols <= own:
+            raise ValueError(f"row {r} of the law couples components: it holds "
+                             f"{sorted(map(str, expr[r].free_symbols - own))}")
         sub = {getattr(symbols, name)[r]: getattr(symbols, name)[0] for name in _C_VECTORS}
         if sp.expand(expr[r].xreplace(sub) - expr[0]) != 0:
             raise ValueError(f"row {r} of the law is not row 0 in its own components")

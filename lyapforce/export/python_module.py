@@ -41,7 +41,7 @@ class Params:
 class State:
     """The controller's state: samples since the reset, the ramp start x0, the integral w, the sensor chain."""
 
-    __slots__ = ("j", "started", "x0", "w", "sensor", "u_held")
+    __slots__ = ("j", "started", "x0", "w", "sensor", "u_held", "fm", "xd")
 
     def __init__(self):
         reset(self)
@@ -66,6 +66,8 @@ def reset(s):
     s.w = [0.0] * M
     s.sensor = [[0.0] * M for _ in range(NS)]
     s.u_held = [0.0] * M
+    s.fm = [0.0] * M  # the last step's force after the sensor chain (for logging)
+    s.xd = [0.0] * M  # the last step's set point (for logging)
 
 
 def step(p, s, x, xdot, f, g):
@@ -109,6 +111,7 @@ def step(p, s, x, xdot, f, g):
     u = [{law} for i in range(M)]
     if COMPUTATION_DELAY:  # apply the u of the previous sample
         u, s.u_held = s.u_held, u
+    s.fm, s.xd = fm, xd
     # (4) the force integral, held with the sample (rectangle rule)
     if p.integral == INTEGRAL_IN_CONTACT:
         nm = 0.0

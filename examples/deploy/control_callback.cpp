@@ -1,0 +1,122 @@
+// The exported controller (lyapforce export PROBLEM --format c --out DIR) called from a 1 kHz
+// control callback: a libfranka-style torque callback and a ros2_control-style update().
+//
+// Compiles against the generated header alone: the robot types below are stubs that stand in
+// for libfranka's franka::RobotState / franka::Torques and for a ros2_control hardware handle.
+// On the real robot, replace the stubs by the library's types; the calls to lf_step stay as
+// they are.
+//
+//   c++ -std=c++17 -Wall -Wextra -Werror -I DIR examples/deploy/control_callback.cpp
+//
+// Conventions (see the header's comment block): x, xdot in base axes (m, m/s); f is the force
+// the arm exerts on the environment, i.e. MINUS the wrist sensor's reading rotated to base
+// axes; g = g(x) the gravity in operational space, or 0 when the robot compensates gravity in
+// joint space (libfranka does); u is the operational force, tau = J^T u.
+
+#include "lyapforce_controller.h"
+
+#include <array>
+#include <cstdio>
+
+namespace stub {
+
+constexpr int kJoints = 3;  // a 3-DOF stand-in; a 7-DOF arm uses its 3 x 7 translational Jacobian
+
+// --- stand-ins for franka::RobotState / franka::Torques (the fields used here) --------------
+struct RobotState {
+  std::array<double, 3> position;        // end-effector position, base axes, m
+  std::array<double, 3> velocity;        // end-effector linear velocity, m/s
+  std::array<double, 3> sensor_force;    // wrist F/T reading (force on the sensor), base axes, N
+  std::array<double, 9> jacobian;        // translational Jacobian, row-major 3 x kJoints
+};
+struct Torques {
+  std::array<double, kJoints> tau_J;
+};
+
+// --- stand-in for a ros2_control hardware interface handle -----------------------------------
+struct Handle {
+  double value = 0.0;
+  double get_value() const { return value; }
+  bool set_value(double v) {
+    value = v;
+    return true;
+  }
+};
+
+}  // namespace stub
+
+// One sample of the certified controller: the state lives in the caller, no allocation.
+class CertifiedForceController {
+ public:
+  CertifiedForceController() : params_(lf_certified_params()) { lf_reset(&state_); }
+
+  // Call once when the controller starts (the set-point ramp starts from the next x).
+  void starting() { lf_reset(&state_); }
+
+  // tau = J^T u with u = lf_step(x, xdot, f, g); gravity is compensated by the robot (g = 0).
+  void torques(const double x[LF_M], const double xdot[LF_M], const double sensor_force[LF_M],
+               const double* jacobian_row_major, int joints, double* tau) {
+    double f[LF_M];
+    double g[LF_M] = {0.0, 0.0, 0.0};
+    double u[LF_M];
+    for (int i = 0; i < LF_M; ++i) {
+      f[i] = -sensor_force[i];  // the sensor reads the reaction: f = -reading
+    }
+    lf_step(params_, &state_, x, xdot, f, g, u);
+    for (int j = 0; j < joints; ++j) {
+      tau[j] = 0.0;
+      for (int i = 0; i < LF_M; ++i) {
+        tau[j] += jacobian_row_major[i * joints + j] * u[i];
+      }
+    }
+  }
+
+ private:
+  const lf_params* params_;
+  lf_state state_;
+};
+
+// --- libfranka style: robot.control(callback) calls this every 1 ms --------------------------
+stub::Torques franka_style_callback(CertifiedForceController& c, const stub::RobotState& s) {
+  stub::Torques out{};
+  c.torques(s.position.data(), s.velocity.data(), s.sensor_force.data(), s.jacobian.data(), stub::kJoints,
+            out.tau_J.data());
+  return out;
+}
+
+// --- ros2_control style: the controller manager calls update() at 1 kHz ----------------------
+class Ros2StyleController {
+ public:
+  // return_type update(const rclcpp::Time&, const rclcpp::Duration& period) in the real API
+  bool update(const stub::RobotState& s, std::array<stub::Handle, stub::kJoints>& effort) {
+    double tau[stub::kJoints];
+    c_.torques(s.position.data(), s.velocity.data(), s.sensor_force.data(), s.jacobian.data(), stub::kJoints,
+               tau);
+    for (int j = 0; j < stub::kJoints; ++j) {
+      if (!effort[j].set_value(tau[j])) return false;
+    }
+    return true;
+  }
+  void on_activate() { c_.starting(); }
+
+ private:
+  CertifiedForceController c_;
+};
+
+int main() {
+  stub::RobotState s{};
+  s.position = {lf_certified_params()->x_target[0], lf_certified_params()->x_target[1],
+                lf_certified_params()->x_target[2]};
+  s.jacobian = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  CertifiedForceController c;
+  Ros2StyleController ros2;
+  std::array<stub::Handle, stub::kJoints> effort{};
+  ros2.on_activate();
+  for (int k = 0; k < 1000; ++k) {  // one simulated second at 1 kHz, arm at rest
+    stub::Torques t = franka_style_callback(c, s);
+    if (!ros2.update(s, effort)) return 1;
+    if (t.tau_J[0] != t.tau_J[0]) return 1;  // NaN check
+  }
+  std::printf("tau = %g %g %g N m\n", effort[0].get_value(), effort[1].get_value(), effort[2].get_value());
+  return 0;
+}
