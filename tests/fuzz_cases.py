@@ -414,7 +414,7 @@ def simulate_args(draw: Any) -> list[str]:
 
 
 COMMANDS = ("derive", "check", "tune", "repair", "bounds", "simulate", "envelope", "campaign", "report",
-            "validate")
+            "export", "validate")
 
 
 @st.composite

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import ctypes
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -41,8 +42,12 @@ from lyapforce.spec import ControllerSpec, SensorSpec, load_problem, problem_fro
 ROOT = Path(__file__).resolve().parents[1]
 UR5_SENSOR = ROOT / "examples" / "ur5_sensor.toml"
 CC, CXX = shutil.which("cc"), shutil.which("c++")
-needs_cc = pytest.mark.skipif(CC is None, reason="no C compiler (cc) on this machine: CI installs gcc")
-needs_cxx = pytest.mark.skipif(CXX is None, reason="no C++ compiler (c++) on this machine: CI installs g++")
+#: CI installs the compilers and sets this: there a missing compiler fails instead of skipping.
+REQUIRE_CC = os.environ.get("LYAPFORCE_REQUIRE_CC") == "1"
+needs_cc = pytest.mark.skipif(CC is None and not REQUIRE_CC,
+                              reason="no C compiler (cc) on this machine: CI installs gcc")
+needs_cxx = pytest.mark.skipif(CXX is None and not REQUIRE_CC,
+                               reason="no C++ compiler (c++) on this machine: CI installs g++")
 RTOL = 1e-12
 runner = CliRunner()
 

@@ -39,6 +39,13 @@ def _formats_help() -> str:
 def check_out_folder(out: Path, overwrite: bool) -> None:
     """Refuse an output folder that is a file, or that holds files, before any work.
 
+    Parameters
+    ----------
+    out : Path
+        The ``--out`` folder.
+    overwrite : bool
+        ``--overwrite`` given.
+
     Raises
     ------
     SpecError

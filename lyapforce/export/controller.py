@@ -385,7 +385,16 @@ _ASCII = {"λ": "lambda", "Φ": "Phi", "ρ": "rho", "‖": "|", "⪯": "<=", "�
 
 
 def ascii_text(text: str) -> str:
-    """``text`` in ASCII (the C header's comments): Greek letters and symbols spelled out."""
+    """``text`` in ASCII (the C header's comments): Greek letters and symbols spelled out.
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    str
+    """
     for k, v in _ASCII.items():
         text = text.replace(k, v)
     return text.encode("ascii", "replace").decode("ascii")

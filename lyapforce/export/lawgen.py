@@ -153,6 +153,11 @@ def module_source(d: Any = None) -> str:
 def write_module(path: Path | None = None) -> Path:
     """Write :func:`module_source` atomically to ``path`` (default the package's ``_law.py``).
 
+    Parameters
+    ----------
+    path : Path, optional
+        The file; default the package's ``_law.py``.
+
     Returns
     -------
     Path
@@ -173,7 +178,13 @@ def write_module(path: Path | None = None) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m lyapforce.export.lawgen``: regenerate the shipped law text."""
+    """``python -m lyapforce.export.lawgen``: regenerate the shipped law text.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Unused (no options).
+    """
     print(f"wrote {write_module()}", file=sys.stderr)
     return 0
 

@@ -122,12 +122,30 @@ def parameter_document(ctrl: ControllerExport) -> dict[str, Any]:
 
 
 def json_text(ctrl: ControllerExport) -> str:
-    """``lyapforce_parameters.json``: :func:`parameter_document`, indented."""
+    """``lyapforce_parameters.json``: :func:`parameter_document`, indented.
+
+    Parameters
+    ----------
+    ctrl : ControllerExport
+
+    Returns
+    -------
+    str
+    """
     return json.dumps(parameter_document(ctrl), indent=2, allow_nan=False, ensure_ascii=False) + "\n"
 
 
 def yaml_text(ctrl: ControllerExport) -> str:
-    """``lyapforce_parameters.yaml``: the comment block, then :func:`parameter_document` (safe YAML)."""
+    """``lyapforce_parameters.yaml``: the comment block, then :func:`parameter_document` (safe YAML).
+
+    Parameters
+    ----------
+    ctrl : ControllerExport
+
+    Returns
+    -------
+    str
+    """
     import yaml
 
     head = "".join(f"# {line}\n" if line else "#\n" for line in header_lines(ctrl))
@@ -198,6 +216,11 @@ def parameter_schema() -> dict[str, Any]:
 
 def write_parameter_schema(path: Path | None = None) -> Path:
     """Write :func:`parameter_schema` to ``path`` (default :data:`SCHEMA_PATH`), atomically.
+
+    Parameters
+    ----------
+    path : Path, optional
+        The file; default :data:`SCHEMA_PATH`.
 
     Returns
     -------

@@ -46,6 +46,11 @@ class Exporter:
     def write(self, ctrl: ControllerExport, folder: str | Path) -> list[Path]:
         """Write this format's files into ``folder`` as one atomic unit.
 
+        Parameters
+        ----------
+        ctrl : ControllerExport
+        folder : str or Path
+
         Returns
         -------
         list of Path
@@ -102,6 +107,15 @@ DOCUMENTS: dict[str, Document] = {
 def exporter(name: str) -> Exporter:
     """The exporter of ``--format name``.
 
+    Parameters
+    ----------
+    name : str
+        A key of :data:`EXPORTERS`.
+
+    Returns
+    -------
+    Exporter
+
     Raises
     ------
     SpecError
@@ -114,5 +128,16 @@ def exporter(name: str) -> Exporter:
 
 
 def export_files(name: str, ctrl: ControllerExport) -> dict[str, str]:
-    """The files of format ``name`` for ``ctrl`` (``{file name: text}``), without writing them."""
+    """The files of format ``name`` for ``ctrl`` (``{file name: text}``), without writing them.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`EXPORTERS`.
+    ctrl : ControllerExport
+
+    Returns
+    -------
+    dict of str to str
+    """
     return exporter(name).files(ctrl)

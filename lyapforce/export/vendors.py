@@ -198,6 +198,10 @@ def fzi_compliance(ctrl: ControllerExport) -> str:
 def ur_force_mode(ctrl: ControllerExport) -> str:
     """Refused: UR's force_mode has no parameter for the law's gains.
 
+    Parameters
+    ----------
+    ctrl : ControllerExport
+
     Raises
     ------
     SpecError
