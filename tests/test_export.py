@@ -483,3 +483,14 @@ def test_sensor_spec_unchanged_fields():
     # the export reads these [sensor] and [controller] fields; a rename must fail here first
     assert {"cutoff_hz", "filter_order", "damping", "delay_samples"} <= set(SensorSpec.__dataclass_fields__)
     assert {"integral", "integral_limit", "approach_speed_limit"} <= set(ControllerSpec.__dataclass_fields__)
+
+
+def test_cli_export_uses_the_tuned_design_not_a_gains_table(base, tmp_path):
+    prob = tmp_path / "with_gains.toml"
+    prob.write_text(UR5_SENSOR.read_text() + "\n[gains]\nkp = 1000.0\nkd = 100.0\nkf = 0.5\nki = 2.0\n")
+    r = runner.invoke(app, ["export", str(prob), "--format", "json", "--out", str(tmp_path / "o")])
+    assert r.exit_code == 0, r.output
+    assert "[gains] are not used by export" in r.output
+    doc = json.loads((tmp_path / "o" / "lyapforce_parameters.json").read_text())
+    assert {k: doc["parameters"][k]["value"] for k in ("kp", "kd", "kf", "ki")} == {
+        "kp": base.gains.kp, "kd": base.gains.kd, "kf": base.gains.kf, "ki": base.gains.ki}

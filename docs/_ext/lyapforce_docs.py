@@ -673,7 +673,7 @@ def layer_rows() -> list[tuple[str, list[str], str]]:
             mod = importlib.import_module(name)
             modules = []
             if hasattr(mod, "__path__"):
-                modules = sorted(m.name.rsplit(".", 1)[1] for m in pkgutil.iter_modules(mod.__path__))
+                modules = sorted(m.name.rsplit(".", 1)[-1] for m in pkgutil.iter_modules(mod.__path__))
             summary = (inspect.getdoc(mod) or "").split("\n\n")[0].replace("\n", " ")
             rows.append((name, modules, summary))
     return rows

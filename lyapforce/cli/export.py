@@ -98,6 +98,14 @@ def export_command(
         raise SpecError("--out", "give the folder to write the exported files to.")
     check_out_folder(out, overwrite)
     prob = flags.load(problem)
+    if prob.gains is not None:
+        # as `tune`: the default gains are the design's; a [gains] table is what it replaces
+        from dataclasses import replace
+
+        prob = replace(prob, gains=None)
+        if not quiet:
+            typer.echo("note: the problem's [gains] are not used by export; it exports the tuned design "
+                       "(give --kp/--kd/--kf/--ki to export other gains).", err=True)
     if exp.digital and not prob.simulation.sample_period > 0:
         raise SpecError("simulation.sample_period", "the exported controller is digital: give its sample period "
                         "T > 0 s (simulation.sample_period in the problem file, e.g. 0.001 for 1 kHz).")
