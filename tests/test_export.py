@@ -494,3 +494,25 @@ def test_cli_export_uses_the_tuned_design_not_a_gains_table(base, tmp_path):
     doc = json.loads((tmp_path / "o" / "lyapforce_parameters.json").read_text())
     assert {k: doc["parameters"][k]["value"] for k in ("kp", "kd", "kf", "ki")} == {
         "kp": base.gains.kp, "kd": base.gains.kd, "kf": base.gains.kf, "ki": base.gains.ki}
+
+
+def test_an_analog_filter_is_stated_not_implemented(base):
+    """With the filter in the hardware the files say what it must be; the chain is the delay alone."""
+    from dataclasses import dataclass
+
+    from lyapforce.export.controller import header_lines
+
+    @dataclass(frozen=True)
+    class AnalogSensor(SensorSpec):  # the [sensor] filter = "analog" of the digital-loop work
+        filter: str = "analog"
+
+    p = base.problem
+    analog = controller_export(replace(base, problem=replace(p, sensor=AnalogSensor(**{
+        k: getattr(p.sensor, k) for k in SensorSpec.__dataclass_fields__}))))
+    digital = controller_export(base)
+    assert analog.sensor.states == p.sensor.delay_samples  # no filter states: the delay line only
+    assert digital.sensor.states == p.sensor.delay_samples + p.sensor.filter_order
+    text = " ".join(header_lines(analog))
+    assert (f"NOT implemented here. The hardware must provide an analog second-order low-pass filter "
+            f"with cut-off {p.sensor.cutoff_hz!r} Hz") in text
+    assert "must provide" in c_header(analog) and "must provide" not in c_header(digital)

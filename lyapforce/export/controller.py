@@ -442,11 +442,12 @@ def header_lines(ctrl: ControllerExport) -> list[str]:
            else "No set point ramp: x_d = x_target from the first sample."),
     ]
     if s.filter == "analog":
-        order = "first" if s.filter_order == 1 else f"second (damping {s.damping!r})"
+        damping = "" if s.filter_order == 1 else f", damping ratio {s.damping!r}"
+        order = "first" if s.filter_order == 1 else "second"
         lines.append(
             f"Force filter: NOT implemented here. The hardware must provide an analog {order}-order "
-            f"low-pass filter with cut-off {s.cutoff_hz!r} Hz before the sampler; the controller "
-            f"implements the delay of {s.delay_samples} sample(s) only.")
+            f"low-pass filter with cut-off {s.cutoff_hz!r} Hz{damping}, before the sampler; the "
+            f"controller implements the delay of {s.delay_samples} sample(s) only.")
     elif s.cutoff_hz is not None:
         order = "first order" if s.filter_order == 1 else f"second order, damping {s.damping!r}"
         lines.append(f"Force filter: digital, {order}, cut-off {s.cutoff_hz!r} Hz (ZOH equivalent at T), "
