@@ -308,7 +308,12 @@ def _scope_lines(design: Any, T: float) -> tuple[str, ...]:
     if env.stiffness_min is not None:
         lines.append(f"environment stiffness k in [{env.stiffness_min:.6g}, {env.stiffness_max:.6g}] N/m "
                      f"(plane normal n = {list(env.normal)}, through {list(env.point)})")
-    lines.append(f"sample period T = {T:.6g} s: {design.sample_period.describe()}")
+    sampled = ("" if design.sampled is None else
+               f" (largest spectral radius {design.sampled.spectral_radius:.6g} over "
+               f"{design.sampled.samples} (B, k) samples: the linearised sampled-data loop with "
+               "this sensor chain, B and k frozen; evidence for the digital loop, outside the "
+               "theorem, which is continuous-time)")
+    lines.append(f"sample period T = {T:.6g} s: {design.sample_period.describe()}{sampled}")
     lines.append(
         "not covered: contact losses and the impact (the theorem assumes permanent contact), "
         "noise, actuator limits and torque-rate saturation, a different T, filter or delay, "
