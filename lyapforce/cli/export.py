@@ -68,8 +68,7 @@ def check_out_folder(out: Path, overwrite: bool) -> None:
 def export_command(
     problem: ProblemArg = None,
     flags: Overrides = Overrides(),  # noqa: B008 - the gain and bound flags (override_flags)
-    fmt: Annotated[str, typer.Option("--format", help="What to write: c, python, json, yaml, franka, "
-                                     "ros2-admittance, fzi-compliance (ur-force-mode is refused).",
+    fmt: Annotated[str, typer.Option("--format", help="What to write. " + _formats_help() + ".",
                                      show_default=False)] = "",
     out: Annotated[Path | None, typer.Option("--out", help="Folder for the exported files (created when missing).",
                                              show_default=False)] = None,
@@ -81,8 +80,8 @@ def export_command(
     """Export the certified controller (C header, Python module) or its parameters (JSON, YAML, vendor files).
 
     Gains: the problem's design as `lyapforce tune` gives it; the gain flags replace some or all
-    of them (then checked). Formats: c, python, json, yaml, franka, ros2-admittance,
-    fzi-compliance (ur-force-mode is refused, with the reason).
+    of them (then checked). Gains that are not certified are refused (exit code 1) unless
+    --force, and every file then says so.
     """
     from lyapforce.errors import SpecError
     from lyapforce.export.controller import controller_export
