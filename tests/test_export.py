@@ -516,3 +516,13 @@ def test_an_analog_filter_is_stated_not_implemented(base):
     assert (f"NOT implemented here. The hardware must provide an analog second-order low-pass filter "
             f"with cut-off {p.sensor.cutoff_hz!r} Hz") in text
     assert "must provide" in c_header(analog) and "must provide" not in c_header(digital)
+
+
+def test_cli_export_refuses_a_file_as_out_folder_before_any_work(tmp_path):
+    target = tmp_path / "a_file"
+    target.write_text("x")
+    r = runner.invoke(app, ["export", str(UR5_SENSOR), "--format", "c", "--out", str(target)])
+    assert r.exit_code == 2 and "is a file" in r.output
+    r = runner.invoke(app, ["export", str(UR5_SENSOR), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2 and "--format" in r.output and "ros2-admittance" in r.output
+    assert target.read_text() == "x" and not (tmp_path / "o").exists()
