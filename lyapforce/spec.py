@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from lyapforce import catalogue
 from lyapforce.errors import SpecError
 from lyapforce.runtime.io import not_a_file
 
@@ -663,7 +664,8 @@ class RobotSpec:
     Parameters
     ----------
     name : str
-        ``"ur5"``, ``"panda"``, ``"puma560"``, ``"point"`` or ``"urdf"``.
+        A built-in model (``lyapforce bounds --help`` and the robot pages list them) or
+        ``"urdf"`` for a URDF file.
     urdf : str, optional
         Path of a URDF file (``name = "urdf"``).
     frame : str, optional
@@ -674,6 +676,10 @@ class RobotSpec:
         Values of the locked joints, rad or m; zeros when empty.
     payload : float
         Extra point mass at the operational frame, kg.
+    dof : int
+        Active joints: 3 (position of the operational point; the default) or 6 (position
+        and orientation, the ``ur5`` and ``puma560`` built-ins and a URDF locked down to six
+        one-DOF joints).
     """
 
     name: str = "ur5"
@@ -682,15 +688,29 @@ class RobotSpec:
     lock: tuple[str, ...] = ()
     lock_values: tuple[float, ...] = ()
     payload: float = _within(0.0, default=0.0)
+    dof: int = 3
 
     def __post_init__(self) -> None:
         name = _text("robot.name", self.name).lower()
-        if name not in ("ur5", "panda", "puma560", "point", "urdf"):
+        builtins = catalogue.builtin_names()
+        if name not in (*builtins, catalogue.URDF_NAME):
             raise SpecError(
                 "robot.name",
-                f"unknown robot {shown(self.name)}; choose ur5, panda, puma560, point, or urdf with robot.urdf.",
+                f"unknown robot {shown(self.name)}; choose {', '.join(builtins)}, or "
+                f"{catalogue.URDF_NAME} with robot.urdf.",
             )
         _set(self, "name", name)
+        known = catalogue.entry(name)
+        offered = known.dofs if known is not None else catalogue.URDF_DOFS
+        dof = self.dof
+        if isinstance(dof, bool) or not isinstance(dof, int | float) or dof != int(dof) or int(dof) not in offered:
+            what = f"the built-in {name!r}" if known is not None else "a URDF model"
+            raise SpecError(
+                "robot.dof",
+                f"{what} offers {' or '.join(map(str, offered))} active joints (3: position; 6: position "
+                f"and orientation), got {shown(dof)}.",
+            )
+        _set(self, "dof", int(dof))
         if name == "urdf" and not self.urdf:
             raise SpecError("robot.urdf", "name = 'urdf' needs the path of a URDF file in robot.urdf.")
         if _text("robot.urdf", self.urdf, optional=True) is not None and not self.urdf.strip():
@@ -714,14 +734,26 @@ class RobotSpec:
         if name == "urdf" and not self.frame:
             raise SpecError("robot.frame", "a URDF robot needs the name of its operational frame "
                                            "(a link or joint of the URDF, e.g. frame = \"tool0\").")
-        if self.lock and name not in ("urdf", "ur5"):
-            raise SpecError("robot.lock", f"the built-in {name!r} fixes its own locked joints; use "
-                                          "name = 'urdf' with a URDF file to choose them.")
-        if name == "ur5" and vals and len(vals) != 3:
-            raise SpecError("robot.lock_values", "the UR5 built-in needs three wrist angles (rad).")
-        if name == "point" and self.frame not in (None, "tool"):
-            raise SpecError("robot.frame", f"unknown frame {shown(self.frame)} for the point model; its only "
-                                           "frame is 'tool'.")
+        if known is None:
+            return
+        if self.lock and (not known.lockable or self.dof == 6):
+            why = "all six joints are active" if known.lockable else "it fixes its own locked joints"
+            raise SpecError("robot.lock", f"the built-in {name!r} with dof = {self.dof} takes no lock ({why}); "
+                                          "use name = 'urdf' with a URDF file to choose the locked joints.")
+        if vals and (self.dof == 6 or not known.lock_values):
+            raise SpecError("robot.lock_values", f"the built-in {name!r} with dof = {self.dof} locks no joint "
+                                                 "at a value you choose; drop robot.lock_values.")
+        if vals and len(vals) != known.lock_values:
+            count = {1: "one", 2: "two", 3: "three"}.get(known.lock_values, str(known.lock_values))
+            raise SpecError("robot.lock_values", f"the built-in {name!r} needs {count} angles "
+                                                 f"(rad), one for each of {', '.join(known.lockable)}.")
+        if self.lock and tuple(self.lock) != known.lockable:
+            raise SpecError("robot.lock", f"the built-in {name!r} locks {', '.join(known.lockable)}; got "
+                                          f"{list(self.lock)}.")
+        if known.frames and self.frame not in (None, *known.frames):
+            raise SpecError("robot.frame", f"unknown frame {shown(self.frame)} for {known.title}; its only "
+                                           f"frame{'s are' if len(known.frames) > 1 else ' is'} "
+                                           f"{', '.join(map(repr, known.frames))}.")
 
 
 #: ``workspace.branch`` meaning "bound every reachable IK branch and keep the worst case".
@@ -1092,6 +1124,15 @@ class Problem:
             )
         if self.robot is not None and self.workspace is None and self.bounds is None:
             raise SpecError("workspace", "a [robot] problem needs a [workspace] box over which to bound B(x).")
+        if self.robot is not None and self.robot.dof != 3:
+            # The 6-DOF model exists (lyapforce.plant.operational) and is bounded by the bounds
+            # command; a problem file's pose box, orientation and analysis do not yet.
+            raise SpecError(
+                "robot.dof",
+                f"dof = {self.robot.dof} (position and orientation) is not yet analysed from a problem "
+                "file; use dof = 3 here, and bound the 6-joint arm with `lyapforce bounds --robot "
+                f"{self.robot.name} --dof 6 ...`.",
+            )
         self.sensor.check_period(self.simulation.sample_period)
         mf = self.design.max_force
         if mf is not None and mf <= self.task.force:
@@ -1493,6 +1534,8 @@ def problem_json_schema() -> dict[str, Any]:
                 entry["description"] = i.doc
             if (table, i.name) == ("workspace", "method"):
                 entry["enum"] = list(BOUNDS_METHODS)
+            if (table, i.name) == ("robot", "dof"):
+                entry["enum"] = sorted({d for e in catalogue.BUILTIN_ROBOTS for d in e.dofs} | set(catalogue.URDF_DOFS))
             default = i.default
             if isinstance(default, Range):
                 default = {"min": default.lo, "max": default.hi}

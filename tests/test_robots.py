@@ -9,6 +9,7 @@ import pytest
 from branch_check import geometric_branch
 
 from lyapforce import tolerances as tol
+from lyapforce.catalogue import BUILTIN_ROBOTS, builtin_names
 from lyapforce.errors import RobotModelError, SpecError
 from lyapforce.plant.robots import (
     ARM_BRANCHES,
@@ -31,12 +32,13 @@ from lyapforce.spec import RobotSpec
 H = 1e-5
 
 
+#: Every built-in, from the one table (lyapforce.catalogue): a new entry is tested here too.
+NAMES = list(builtin_names())
+
+
 @pytest.fixture(scope="module")
 def robots() -> dict[str, Robot]:
-    return {"ur5": ur5(), "panda": panda(), "puma560": puma560(), "point": PointRobot()}
-
-
-NAMES = ["ur5", "panda", "puma560", "point"]
+    return {name: load_robot(RobotSpec(name=name)) for name in NAMES}
 
 
 def _random_q(robot: Robot, rng: np.random.Generator) -> np.ndarray:
@@ -434,3 +436,39 @@ def test_robots_pickle_for_worker_processes(robots: dict[str, Robot], name: str)
     q = r.reference_q
     np.testing.assert_array_equal(r2.dB_dx(q), r.with_payload(0.5).dB_dx(q))
     assert r2.frame == r.frame and r2.joint_names == r.joint_names
+
+
+# --------------------------------------------------------------------------- the one table
+def test_the_catalogue_is_what_validation_the_factory_and_the_cli_read() -> None:
+    """Every entry builds at its default frame, the factory's class matches the hand-named
+    builders, and the spec and the CLI accept exactly the table's names (plus urdf)."""
+    from lyapforce.cli.bounds import ROBOTS
+
+    assert tuple(NAMES) == ROBOTS == tuple(e.name for e in BUILTIN_ROBOTS)
+    assert len(set(NAMES)) == len(NAMES)
+    by_hand = {"ur5": ur5, "panda": panda, "puma560": puma560, "point": PointRobot}
+    for e in BUILTIN_ROBOTS:
+        assert e.default_dof == 3 and 3 in e.dofs
+        r = load_robot(RobotSpec(name=e.name))
+        assert r.frame == e.frame and r.nq == 3
+        if e.name in by_hand:
+            ref = by_hand[e.name]()
+            q = r.reference_q
+            np.testing.assert_allclose(r.operational(q).B, ref.operational(q).B, rtol=1e-12)
+        for bad in (4, 5, 7):
+            with pytest.raises(SpecError, match="robot.dof"):
+                RobotSpec(name=e.name, dof=bad)
+        if 6 not in e.dofs:
+            with pytest.raises(SpecError, match="robot.dof"):
+                RobotSpec(name=e.name, dof=6)
+    with pytest.raises(SpecError, match="robot.name"):
+        RobotSpec(name="ur10")
+    # the UR5's lock values come from its entry's count
+    with pytest.raises(SpecError, match="robot.lock_values"):
+        RobotSpec(name="ur5", lock=UR5_LOCK, lock_values=(0.0, 0.0))
+    with pytest.raises(SpecError, match="robot.lock"):
+        RobotSpec(name="ur5", lock=("wrist_1_joint",))
+    with pytest.raises(SpecError, match="robot.lock"):
+        RobotSpec(name="ur5", dof=6, lock=UR5_LOCK)
+    with pytest.raises(RobotModelError, match="load_arm6"):
+        load_robot(RobotSpec(name="ur5", dof=6))

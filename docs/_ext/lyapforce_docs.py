@@ -47,12 +47,14 @@ from docutils.parsers.rst import Directive, directives
 from docutils.statemachine import StringList
 from sphinx.util.nodes import nested_parse_with_titles
 
+from lyapforce import catalogue as _catalogue
+
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
 GENERATED = DOCS / "generated"
 
-#: The built-in robot models, in the order of their pages.
-BUILTIN_ROBOTS = ("ur5", "panda", "puma560", "point")
+#: The built-in robot models, in the order of their pages (the one table, lyapforce.catalogue).
+BUILTIN_ROBOTS = tuple(e.name for e in _catalogue.BUILTIN_ROBOTS)
 
 
 # --------------------------------------------------------------------------- node helpers
@@ -736,8 +738,8 @@ def api_page() -> str:
 
 def robot_page(name: str) -> str:
     """``generated/robots/NAME.rst``: title and the robot directive."""
-    titles = {"ur5": "UR5", "panda": "Franka Panda (reduced)", "puma560": "Puma 560", "point": "Point model"}
-    title = titles.get(name, name)
+    known = _catalogue.entry(name)
+    title = known.title if known is not None else name
     return (
         f"{title}\n{'=' * len(title)}\n\n.. lyapforce-robot:: {name}\n\n"
         f"What ``lyapforce bounds --robot {name}`` printed when this page was built (its default box):\n\n"

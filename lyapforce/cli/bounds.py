@@ -32,6 +32,7 @@ from pathlib import Path
 
 import typer
 
+from lyapforce.catalogue import builtin_names
 from lyapforce.cli._common import emit_json, fail, guarded
 from lyapforce.errors import ProofBudgetError, SingularWorkspaceError, SpecError
 from lyapforce.plant.bounds import DEFAULT_SAMPLES, compute_bounds
@@ -54,7 +55,8 @@ __all__ = [
     "EXIT_PROOF_INCOMPLETE",
 ]
 
-ROBOTS = ("ur5", "panda", "puma560", "point")
+#: The built-in names ``--robot`` accepts (the one table, :data:`lyapforce.catalogue.BUILTIN_ROBOTS`).
+ROBOTS = builtin_names()
 
 #: Exit code of ``bounds --proof`` when a budget ran out before the gap target (the best
 #: proven bounds so far are printed).
@@ -143,7 +145,7 @@ def bounds_command(
         show_default=False,
     ),
     robot: str | None = typer.Option(
-        None, "--robot", help="Built-in model: ur5, panda, puma560 or point (default: the problem's)."
+        None, "--robot", help=f"Built-in model: {', '.join(ROBOTS)} (default: the problem's)."
     ),
     urdf: Path | None = typer.Option(  # noqa: B008 - typer idiom
         None, "--urdf", help="A URDF file instead of a built-in (needs --frame, --lock)."

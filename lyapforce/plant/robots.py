@@ -96,6 +96,8 @@ from pathlib import Path
 import numpy as np
 
 from lyapforce import tolerances as tol
+from lyapforce.catalogue import BUILTIN_ROBOTS
+from lyapforce.catalogue import entry as builtin_entry
 from lyapforce.errors import RobotModelError, SpecError
 from lyapforce.runtime.io import not_a_file
 from lyapforce.spec import (
@@ -128,6 +130,7 @@ __all__ = [
     "ur5",
     "panda",
     "puma560",
+    "point",
     "example_robot_data_dir",
 ]
 
@@ -143,7 +146,7 @@ GRAVITY = 9.81
 #: poor fit. The Puma 560's base frame is DH frame 0 at its shoulder, and with its joint
 #: limits it cannot reach the default box's near corner (0.3, -0.1, 0.1) elbow up.
 SUGGESTED_WORKSPACES: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]] = {
-    "puma560": ((0.35, -0.1, 0.1), (0.55, 0.1, 0.2)),
+    e.name: e.suggested_box for e in BUILTIN_ROBOTS if e.suggested_box is not None
 }
 
 _IK_MAX_ITER = 60
@@ -1029,7 +1032,7 @@ def load_urdf(
 
 # --------------------------------------------------------------------------- built-ins
 #: UR5: the three wrist joints are locked at these values (rad); operational frame tool0.
-UR5_LOCK = ("wrist_1_joint", "wrist_2_joint", "wrist_3_joint")
+UR5_LOCK = builtin_entry("ur5").lockable  # type: ignore[union-attr]
 #: Panda: joints locked (rad) to leave joints 1, 2, 4 as a positioning arm (see :func:`panda`).
 PANDA_LOCK = {
     "panda_joint3": 0.0,
@@ -1375,37 +1378,44 @@ class PointRobot(Robot):
 
 
 # --------------------------------------------------------------------------- factory
+def point(frame: str = "tool") -> PointRobot:
+    """The analytic point model (:class:`PointRobot` with its default parameters); its one frame is ``tool``."""
+    if frame != "tool":
+        raise RobotModelError(f"unknown frame {frame!r} for the point model; its only frame is 'tool'.")
+    return PointRobot()
+
+
 def load_robot(spec: RobotSpec) -> Robot:
-    """Build the robot a :class:`~lyapforce.spec.RobotSpec` names, with its payload.
+    """Build the 3-joint robot a :class:`~lyapforce.spec.RobotSpec` names, with its payload.
 
     Parameters
     ----------
     spec : RobotSpec
-        ``name`` one of ``ur5``, ``panda``, ``puma560``, ``point``, ``urdf``. For the
-        built-ins ``frame`` overrides the default operational frame; for ``ur5``,
-        ``lock = [wrist_1_joint, wrist_2_joint, wrist_3_joint]`` with three
-        ``lock_values`` sets the wrist angles (rad). ``urdf`` needs ``urdf``, ``frame``
-        and ``lock``. ``payload`` (kg) is added at the operational point.
+        ``name`` a built-in of :data:`lyapforce.catalogue.BUILTIN_ROBOTS` (its builder, the
+        one the entry names for ``dof = 3``, is called with ``frame`` or the entry's default
+        frame, and with ``lock_values`` when the entry takes them: the UR5's three wrist
+        angles, rad), or ``urdf``, which needs ``urdf``, ``frame`` and ``lock``. ``payload``
+        (kg) is added at the operational point. ``dof`` must be 3: the 6-joint models are
+        built by :func:`lyapforce.plant.operational.load_arm6`.
 
     Raises
     ------
     RobotModelError
-        Unknown frame or joint (naming the valid ones), unreadable URDF, or a model that
-        does not reduce to three one-DOF joints.
+        Unknown frame or joint (naming the valid ones), unreadable URDF, a model that
+        does not reduce to three one-DOF joints, or ``dof = 6``.
     """
     if not isinstance(spec, RobotSpec):
         raise RobotModelError(f"load_robot expects a RobotSpec, got {type(spec).__name__}.")
-    name = spec.name  # RobotSpec has checked the frame, lock and lock_values rules
-    if name == "ur5":
-        if spec.lock and tuple(spec.lock) != UR5_LOCK:
-            raise RobotModelError(f"robot.lock: the UR5 built-in locks {', '.join(UR5_LOCK)}; got {list(spec.lock)}.")
-        robot: Robot = ur5(spec.frame or "tool0", spec.lock_values or (0.0, 0.0, 0.0))
-    elif name == "panda":
-        robot = panda(spec.frame or "panda_hand_tcp")
-    elif name == "puma560":
-        robot = puma560(spec.frame or "wrist_center")
-    elif name == "point":
-        robot = PointRobot()
+    if spec.dof != 3:
+        raise RobotModelError(
+            f"robot.dof = {spec.dof}: the 3-joint model loader cannot build it; 6-joint models "
+            "(position and orientation) are built by lyapforce.plant.operational.load_arm6."
+        )
+    known = builtin_entry(spec.name)  # RobotSpec has checked the frame, lock and lock_values rules
+    if known is not None:
+        build = globals()[known.builder(3)]
+        kwargs = {"lock_values": spec.lock_values or (0.0,) * known.lock_values} if known.lock_values else {}
+        robot: Robot = build(spec.frame or known.frame, **kwargs)
     else:
         robot = load_urdf(spec.urdf or "", spec.frame or "", spec.lock, spec.lock_values)
     if spec.payload:

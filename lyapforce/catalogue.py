@@ -1,0 +1,142 @@
+"""The built-in robots: one table of names and metadata that every other module reads.
+
+Validation (:class:`lyapforce.spec.RobotSpec`), the model factory
+(:func:`lyapforce.plant.robots.load_robot`), the CLI's help and checks, the documentation's
+robot pages and the tests all take the built-in names, titles, frames, offered joint counts
+and lockable joints from :data:`BUILTIN_ROBOTS`. A new built-in robot is its builder in
+:mod:`lyapforce.plant.robots` (named by :attr:`RobotEntry.builders`), one entry here and its
+test.
+
+The module is pure data (it imports nothing of lyapforce), so it sits at the bottom of the
+layers, below :mod:`lyapforce.spec`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["RobotEntry", "BUILTIN_ROBOTS", "builtin_names", "entry", "URDF_NAME", "URDF_DOFS"]
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class RobotEntry:
+    """One built-in robot model.
+
+    Attributes
+    ----------
+    name : str
+        ``robot.name`` / ``--robot`` value.
+    title : str
+        Human title (documentation page heading).
+    builders : tuple of (int, str)
+        For each number of active joints offered (``robot.dof``, ``--dof``), the name of the
+        builder function in :mod:`lyapforce.plant.robots`; the first is the default.
+    frame : str
+        Default operational frame.
+    frames : tuple of str
+        The only frames accepted (empty: any frame of the model, checked when it is built).
+    lockable : tuple of str
+        Joints whose lock values the user may set (``robot.lock``); empty: the model fixes
+        its own locked joints.
+    lock_values : int
+        How many ``robot.lock_values`` it takes (0: none accepted).
+    description : str
+        One sentence on what the model is.
+    suggested_box : ((3,), (3,)) or None
+        A reachable box (lower, upper, m) used when no workspace is given, for a built-in
+        whose base frame makes the default problem's box a poor fit; None: the default box.
+    """
+
+    name: str
+    title: str
+    builders: tuple[tuple[int, str], ...]
+    frame: str
+    description: str
+    frames: tuple[str, ...] = ()
+    lockable: tuple[str, ...] = ()
+    lock_values: int = 0
+    suggested_box: tuple[Vec3, Vec3] | None = None
+
+    @property
+    def dofs(self) -> tuple[int, ...]:
+        """The numbers of active joints offered, the default first."""
+        return tuple(d for d, _ in self.builders)
+
+    @property
+    def default_dof(self) -> int:
+        """The number of active joints used when ``robot.dof`` is not given."""
+        return self.builders[0][0]
+
+    def builder(self, dof: int) -> str:
+        """The name of the builder of ``dof`` active joints in :mod:`lyapforce.plant.robots`.
+
+        Raises
+        ------
+        KeyError
+            When this robot does not offer ``dof`` joints (callers validate first).
+        """
+        for d, b in self.builders:
+            if d == dof:
+                return b
+        raise KeyError(dof)
+
+
+#: Every built-in robot, in the order of their documentation pages.
+BUILTIN_ROBOTS: tuple[RobotEntry, ...] = (
+    RobotEntry(
+        name="ur5",
+        title="UR5",
+        builders=((3, "ur5"), (6, "ur5_arm6")),
+        frame="tool0",
+        lockable=("wrist_1_joint", "wrist_2_joint", "wrist_3_joint"),
+        lock_values=3,
+        description="Universal Robots UR5 from example-robot-data: three joints with the wrist "
+        "locked (position), or all six (position and orientation).",
+    ),
+    RobotEntry(
+        name="panda",
+        title="Franka Panda (reduced)",
+        builders=((3, "panda"),),
+        frame="panda_hand_tcp",
+        description="Franka Emika Panda from example-robot-data reduced to joints 1, 2 and 4 "
+        "(position).",
+    ),
+    RobotEntry(
+        name="puma560",
+        title="Puma 560",
+        builders=((3, "puma560"), (6, "puma560_arm6")),
+        frame="wrist_center",
+        description="Unimation Puma 560 built from its published parameters: three joints with "
+        "the wrist locked (position), or all six (position and orientation).",
+        suggested_box=((0.35, -0.1, 0.1), (0.55, 0.1, 0.2)),
+    ),
+    RobotEntry(
+        name="point",
+        title="Point model",
+        builders=((3, "point"),),
+        frame="tool",
+        frames=("tool",),
+        description="An analytic Cartesian mechanism with closed-form inertia and exact bounds.",
+    ),
+)
+
+#: ``robot.name`` of a model read from a URDF file (not a built-in).
+URDF_NAME = "urdf"
+#: The numbers of active joints a URDF model may be reduced to: 3 (position) or 6 (position
+#: and orientation).
+URDF_DOFS = (3, 6)
+
+
+def builtin_names() -> tuple[str, ...]:
+    """The built-in names, in table order."""
+    return tuple(e.name for e in BUILTIN_ROBOTS)
+
+
+def entry(name: str) -> RobotEntry | None:
+    """The entry of built-in ``name`` (case as given), or None when there is none."""
+    for e in BUILTIN_ROBOTS:
+        if e.name == name:
+            return e
+    return None
