@@ -33,6 +33,8 @@ from lyapforce.errors import SpecError
 from lyapforce.runtime.io import not_a_file
 
 __all__ = [
+    "OperationalCoordinates",
+    "PoseBox",
     "Gains",
     "PlantBounds",
     "Environment",
@@ -767,8 +769,14 @@ NO_OFFSET_BRANCHES = ("front_up", "front_down", "back_up", "back_down")
 #: The one branch of a model whose IK has a single solution (the point model) or whose
 #: first three joints are not a waist and two parallel joints.
 SINGLE_BRANCH = "single"
+#: Wrist branches of a 6-joint arm (:mod:`lyapforce.plant.operational`): ``noflip`` when
+#: ``(a₄ × a₅) · a₆ > 0`` for the last three joint axes, ``flip`` when ``< 0``.
+WRIST_BRANCHES = ("noflip", "flip")
+#: Shoulder × elbow × wrist branches of a 6-joint arm with a lateral shoulder offset (UR5,
+#: Puma 560 with all six joints): up to eight inverse-kinematics solutions of a pose.
+ARM6_BRANCHES = tuple(f"{b}_{w}" for b in ARM_BRANCHES for w in WRIST_BRANCHES)
 #: Every value ``workspace.branch`` (and ``--branch``) accepts.
-BRANCH_NAMES = (WORST_BRANCH, *ARM_BRANCHES, *NO_OFFSET_BRANCHES, SINGLE_BRANCH)
+BRANCH_NAMES = (WORST_BRANCH, *ARM_BRANCHES, *NO_OFFSET_BRANCHES, SINGLE_BRANCH, *ARM6_BRANCHES)
 _LEGACY_BRANCHES = ("elbow_up", "elbow_down", "any")
 
 
@@ -873,6 +881,97 @@ class Workspace:
         r = self.e_max if radius is None else float(radius)
         return max(max(lo - (c - r), (c + r) - hi)
                    for lo, c, hi in zip(self.lower, centre, self.upper, strict=True))
+
+
+#: Default characteristic length L of the orientation coordinates L·φ, m.
+DEFAULT_LENGTH_SCALE = 0.1
+#: How close |φ| may come to π on an orientation box, rad: the rotation vector's log map is
+#: not smooth at |φ| = π (two vectors name the same rotation there).
+PI_MARGIN = 1e-3
+
+
+@dataclass(frozen=True)
+class OperationalCoordinates:
+    """The 6-DOF operational coordinates x = (p, L·φ) of a tool frame.
+
+    ``p`` is the tool frame's origin in the base frame (m); ``φ`` the rotation vector of
+    ``R R₀ᵀ`` (``R = exp([φ]×) R₀``, R the tool frame's orientation in the base frame); ``L``
+    a characteristic length that gives the orientation coordinates the unit of a length.
+
+    Parameters
+    ----------
+    reference_orientation : (3,) float
+        R₀ as a rotation vector in the base frame, rad (tool pointing down: (π, 0, 0)). Any
+        finite vector: the |φ| < π rule applies to φ, never to R₀.
+    length_scale : float
+        L, m (> 0; default 0.1).
+    """
+
+    reference_orientation: Vec3 = (0.0, 0.0, 0.0)
+    length_scale: float = _within(0.0, exclusive=True, default=DEFAULT_LENGTH_SCALE)
+
+    def __post_init__(self) -> None:
+        _set(self, "reference_orientation", _vec3("workspace.reference_orientation", self.reference_orientation))
+        rng = field_range(OperationalCoordinates, "length_scale")
+        assert rng is not None
+        _set(self, "length_scale", rng.check("workspace.length_scale", self.length_scale, unit="m"))
+
+
+@dataclass(frozen=True)
+class PoseBox:
+    """A pose box: a position box (with e_max and branch) × a box of φ components around R₀.
+
+    Parameters
+    ----------
+    workspace : Workspace
+        The position box of the tool frame's origin, the error radius e_max of (28) (in the
+        coordinates x = (p, L·φ), m) and the IK branch.
+    orientation_lower, orientation_upper : (3,) float
+        Corners of the box of φ components, rad. Every φ of the box has |φ| < π − 1e-3.
+    coordinates : OperationalCoordinates
+        R₀ and L.
+    """
+
+    workspace: Workspace
+    orientation_lower: Vec3 = (0.0, 0.0, 0.0)
+    orientation_upper: Vec3 = (0.0, 0.0, 0.0)
+    coordinates: OperationalCoordinates = field(default_factory=OperationalCoordinates)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.workspace, Workspace):
+            raise SpecError("workspace", f"expected a Workspace, got {type(self.workspace).__name__}.")
+        if not isinstance(self.coordinates, OperationalCoordinates):
+            raise SpecError("coordinates", f"expected OperationalCoordinates, got {type(self.coordinates).__name__}.")
+        lo = _vec3("workspace.orientation_box", self.orientation_lower)
+        hi = _vec3("workspace.orientation_box", self.orientation_upper)
+        for i in range(3):
+            if lo[i] > hi[i]:
+                raise SpecError("workspace.orientation_box",
+                                f"inverted interval of φ_{i + 1}: min {lo[i]!r} > max {hi[i]!r}; swap them.")
+        far = [lo[i] if abs(lo[i]) >= abs(hi[i]) else hi[i] for i in range(3)]
+        reach = math.sqrt(sum(v * v for v in far))
+        if reach >= math.pi - PI_MARGIN:
+            raise SpecError(
+                "workspace.orientation_box",
+                f"reaches |φ| = {reach:.6g} rad at φ = ({', '.join(f'{v:g}' for v in far)}) rad; every φ "
+                f"of the box must have |φ| < π − {PI_MARGIN:g} rad (the rotation vector is not smooth at "
+                "|φ| = π). Shrink the orientation box, or choose a reference orientation R₀ nearer the "
+                "orientations of the task.",
+            )
+        _set(self, "orientation_lower", lo)
+        _set(self, "orientation_upper", hi)
+
+    @property
+    def lower(self) -> tuple[float, ...]:
+        """Lower corner of the box in x = (p, L·φ), m."""
+        L = self.coordinates.length_scale
+        return (*self.workspace.lower, *(L * v for v in self.orientation_lower))
+
+    @property
+    def upper(self) -> tuple[float, ...]:
+        """Upper corner of the box in x = (p, L·φ), m."""
+        L = self.coordinates.length_scale
+        return (*self.workspace.upper, *(L * v for v in self.orientation_upper))
 
 
 @dataclass(frozen=True)

@@ -182,6 +182,23 @@ def bounds_command(
     x_inf: str | None = typer.Option(
         None, "--x-inf", help="--proof: equilibrium X,Y,Z (m) whose error ball ‖x − x∞‖ ≤ e_max must lie inside the box."
     ),
+    dof: int | None = typer.Option(
+        None, "--dof", help="Active joints: 3 (position; the default) or 6 (position and orientation: ur5, "
+        "puma560, or --urdf locked down to six joints)."
+    ),
+    reference_orientation: str | None = typer.Option(
+        None, "--reference-orientation", help="--dof 6: R0, the nominal tool orientation as a rotation vector "
+        "RX,RY,RZ in the base frame, rad (tool pointing down: 3.14159,0,0; default 0,0,0)."
+    ),
+    orientation_box: str | None = typer.Option(
+        None, "--orientation-box", help="--dof 6: box A0:A1,B0:B1,C0:C1 of the components of phi, rad, where "
+        "R = exp([phi]x) R0 (default 0:0,0:0,0:0: the orientation held at R0); every phi of it must have "
+        "|phi| < pi."
+    ),
+    length_scale: float | None = typer.Option(
+        None, "--length-scale", help="--dof 6: L > 0, m, of the orientation coordinates L*phi (default 0.1); "
+        "the 6x6 bounds depend on it."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
@@ -273,6 +290,17 @@ def bounds_command(
         e_max=dws.e_max if e_max is None else e_max,
         branch=dws.branch if branch is None else branch,
     )
+    six = {"--reference-orientation": reference_orientation, "--orientation-box": orientation_box,
+           "--length-scale": length_scale}
+    if (dof or spec.dof) == 6:
+        _bounds6(spec, dof, ws, six, samples, seed, no_refine, safety_factor, proof, as_json, quiet)
+        return
+    given6 = [k for k, v in six.items() if v is not None]
+    if given6:
+        fail(f"{', '.join(given6)} only appl{'ies' if len(given6) == 1 else 'y'} to --dof 6 (position and "
+             "orientation); add --dof 6 or drop them.")
+    if dof is not None and dof != 3:
+        fail(f"--dof: {dof} active joints is not offered; use 3 (position) or 6 (position and orientation).")
     model = load_robot(spec)
     if proof:
         _prove(model, ws, spec, workspace, centre, budget, as_json, quiet)
@@ -290,6 +318,61 @@ def bounds_command(
     except SingularWorkspaceError as exc:
         fail(f"{exc}{_box_hint(spec, workspace)}")
         return
+    if as_json:
+        emit_json(result)
+    else:
+        typer.echo(result.summary())
+
+
+def parse_intervals(option: str, text: str) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """``A0:A1,B0:B1,C0:C1`` into ``(lower, upper)``; errors name ``option``."""
+    try:
+        return parse_workspace(text)
+    except SpecError as exc:
+        raise SpecError(option, exc.message.replace("XMIN:XMAX,YMIN:YMAX,ZMIN:ZMAX (metres)", "A0:A1,B0:B1,C0:C1 (rad)")) from None
+
+
+def _bounds6(
+    spec: RobotSpec, dof: int | None, ws: Workspace, six: dict, samples: int, seed: int, no_refine: bool,
+    safety_factor: float, proof: bool, as_json: bool, quiet: bool,
+) -> None:
+    """``bounds --dof 6``: the 6×6 B over a pose box (:func:`lyapforce.plant.bounds.compute_pose_bounds`)."""
+    import dataclasses
+
+    from lyapforce.plant.bounds import compute_pose_bounds
+    from lyapforce.plant.operational import load_arm6
+    from lyapforce.spec import OperationalCoordinates, PoseBox
+
+    if proof:
+        fail("--proof: proven 6-DOF bounds are not available yet; drop --proof for the sampled estimate.")
+    try:
+        spec6 = dataclasses.replace(spec, dof=6)
+    except SpecError as exc:
+        fail(f"--dof: {exc.message}")
+        return
+    r0 = (0.0, 0.0, 0.0)
+    if six["--reference-orientation"] is not None:
+        vals = parse_floats("--reference-orientation", six["--reference-orientation"])
+        if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
+            fail(f"--reference-orientation: expected three finite numbers RX,RY,RZ (rad), got {six['--reference-orientation']!r}.")
+        r0 = (vals[0], vals[1], vals[2])
+    lo, hi = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    if six["--orientation-box"] is not None:
+        lo, hi = parse_intervals("--orientation-box", six["--orientation-box"])
+    flags = {"workspace.length_scale": "--length-scale", "workspace.orientation_box": "--orientation-box",
+             "workspace.reference_orientation": "--reference-orientation"}
+    try:
+        L = six["--length-scale"]
+        coords = OperationalCoordinates(r0, 0.1 if L is None else L)
+        box = PoseBox(ws, lo, hi, coords)
+    except SpecError as exc:
+        fail(f"{flags.get(exc.field, exc.field)}: {exc.message}")
+        return
+    arm = load_arm6(spec6, coords)
+    result = compute_pose_bounds(
+        arm, box, samples=samples, seed=seed, refine=not no_refine, safety_factor=safety_factor,
+        show_progress=False if (quiet or as_json) else None,
+    )
     if as_json:
         emit_json(result)
     else:

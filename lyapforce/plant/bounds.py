@@ -35,6 +35,8 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
@@ -48,15 +50,18 @@ from lyapforce.errors import (
     SpecError,
     UnreachableWorkspaceError,
 )
+from lyapforce.plant.operational import Arm6
 from lyapforce.plant.robots import SINGLE_BRANCH, WORST_BRANCH, PointRobot, Robot, load_robot
 from lyapforce.runtime import cache as _cache
 from lyapforce.runtime.forkmap import fork_map, fork_workers
 from lyapforce.runtime.numfmt import fmt_vec
 from lyapforce.runtime.progress import SILENT, progress_bar
-from lyapforce.spec import PlantBounds, Problem, RobotSpec, Workspace, to_dict
+from lyapforce.spec import PlantBounds, PoseBox, Problem, RobotSpec, Workspace, to_dict
 from lyapforce.status import BoundsKind
 
 __all__ = [
+    "compute_pose_bounds",
+    "coordinates_document",
     "Extremum",
     "BranchBounds",
     "BoundsResult",
@@ -180,6 +185,10 @@ class BoundsResult:
         Branches of the arm left out of ``"worst"`` because they do not reach the whole box.
     notes : tuple of str
         What the numbers rest on.
+    coordinates : dict, optional
+        For a 6-DOF arm (:func:`compute_pose_bounds`): the operational coordinates
+        ``x = (p, L·φ)`` in words and numbers (convention, L, R₀, the orientation box);
+        ``x`` of every :class:`Extremum` is then the 6-vector ``(p, L·φ)``, m. None: 3-DOF.
     """
 
     lambda_min: float | None
@@ -200,6 +209,7 @@ class BoundsResult:
     branches: tuple[BranchBounds, ...] = ()
     unreachable_branches: tuple[str, ...] = ()
     notes: tuple[str, ...] = field(default_factory=tuple)
+    coordinates: dict[str, Any] | None = None
 
     def to_plant_bounds(self) -> PlantBounds:
         """The bounds as a :class:`~lyapforce.spec.PlantBounds` (source: kind and robot)."""
@@ -232,6 +242,14 @@ class BoundsResult:
                 )
             for name in self.unreachable_branches:
                 lines.append(f"    {name:<11} not reachable over the whole box (left out)")
+        if self.coordinates is not None:
+            c = self.coordinates
+            lines.append(
+                f"  6-DOF: position and orientation, x = (p, L·φ) with L = {c['length_scale']:g} m, "
+                f"R = exp([φ]×) R₀, R₀ = rotation vector {list(c['reference_orientation'])} rad; "
+                f"orientation box φ in {list(c['orientation_box']['lower'])} .. "
+                f"{list(c['orientation_box']['upper'])} rad"
+            )
         lines.extend(f"  note: {n}" for n in self.notes)
         return "\n".join(lines)
 
@@ -259,15 +277,45 @@ def _half_sphere(n: int) -> np.ndarray:
     return np.stack([r * np.cos(t), r * np.sin(t), z], axis=1)
 
 
-def phi_unit(D: np.ndarray, *, directions: int = DEFAULT_DIRECTIONS) -> tuple[np.ndarray, np.ndarray]:
+@functools.lru_cache(maxsize=8)
+def _directions(m: int, n: int) -> np.ndarray:
+    """Start directions on the unit sphere of R^m (±e give the same norm): the Fibonacci
+    half-sphere for m = 3; for another m the m axes, the m(m − 1) diagonals (e_i ± e_j)/√2
+    and seeded random unit vectors up to ``n`` in all."""
+    if m == 3:
+        out = _half_sphere(n)
+        out.flags.writeable = False
+        return out
+    eye = np.eye(m)
+    rows = [eye[i] for i in range(m)]
+    for i, j in itertools.combinations(range(m), 2):
+        rows += [(eye[i] + eye[j]) / math.sqrt(2.0), (eye[i] - eye[j]) / math.sqrt(2.0)]
+    extra = max(0, n - len(rows))
+    if extra:
+        g = np.random.default_rng(20261223).standard_normal((extra, m))
+        rows += list(g / np.linalg.norm(g, axis=1, keepdims=True))
+    out = np.array(rows)
+    out.flags.writeable = False
+    return out
+
+
+def phi_unit(
+    D: np.ndarray, *, directions: int = DEFAULT_DIRECTIONS, start: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """``φ = max_{‖e‖=1} ‖Σ e_i D_i‖`` (spectral norm) for a stack of derivative tensors.
 
     Parameters
     ----------
-    D : (n, 3, 3, 3) or (3, 3, 3) array
-        ``D[p, i] = ∂B/∂x_i`` at point p (symmetric 3×3 each).
+    D : (n, m, m, m) or (m, m, m) array
+        ``D[p, i] = ∂B/∂x_i`` at point p (symmetric m×m each; m = 3, or 6 for the
+        6-DOF model of :mod:`lyapforce.plant.operational`).
     directions : int
-        Unit directions sampled before the ascent.
+        Unit directions sampled before the ascent (for m ≠ 3: at least the m axes and the
+        m(m − 1) diagonals, then seeded random ones up to ``directions``).
+    start : (m,) array, optional
+        Start the ascent from this unit direction instead of the sweep (a warm start from a
+        nearby point's maximiser, used inside a local refinement; the ascent never
+        decreases the value, but only the sweep searches every direction).
 
     Returns
     -------
@@ -280,11 +328,14 @@ def phi_unit(D: np.ndarray, *, directions: int = DEFAULT_DIRECTIONS) -> tuple[np
     single = D.ndim == 3
     if single:
         D = D[None]
-    dirs = _half_sphere(directions)
-    M = np.einsum("di,nijk->ndjk", dirs, D)
-    vals = np.abs(np.linalg.eigvalsh(M))
-    best = np.argmax(vals.max(axis=2), axis=1)
-    e = dirs[best]
+    if start is not None:
+        e = np.tile(np.asarray(start, dtype=float), (len(D), 1))
+    else:
+        dirs = _directions(D.shape[-1], directions)
+        M = np.einsum("di,nijk->ndjk", dirs, D)
+        vals = np.abs(np.linalg.eigvalsh(M))
+        best = np.argmax(vals.max(axis=2), axis=1)
+        e = dirs[best]
     # Alternating ascent: v ← top |eigen|vector of Σ e_i D_i, e ← w/‖w‖ with w_i = vᵀ D_i v.
     # Each half-step cannot decrease ‖w(v)‖ = max over e of |vᵀ(Σ e_i D_i)v|.
     phi = np.zeros(len(D))
@@ -318,23 +369,37 @@ class _Point(NamedTuple):
     u: np.ndarray  # left singular vector of σ_min
     v: np.ndarray  # right singular vector of σ_min
     dJx: np.ndarray  # [i] = ∂J/∂x_i
+    Jinv: np.ndarray  # J⁻¹ = ∂q/∂x
 
 
 class _Evaluator:
-    """Inverse kinematics + B, ∂B/∂x at points of the box, counting evaluations."""
+    """Inverse kinematics + B, ∂B/∂x at points of the box, counting evaluations.
 
-    def __init__(self, robot: Robot, workspace: Workspace, branch: str) -> None:
+    ``robot`` is a 3-joint :class:`~lyapforce.plant.robots.Robot` or a 6-joint
+    :class:`~lyapforce.plant.operational.Arm6`: both give ``ik(x, branch=, q_guess=)``,
+    ``_point_data(q) = (J, J⁻¹, B, ∂B/∂x, ∂J/∂x)`` and ``branch_names``.
+    """
+
+    def __init__(self, robot: Robot, workspace: Workspace, branch: str, box: str | None = None) -> None:
         self.robot = robot
         self.ws = workspace
         self.branch = branch
         self.count = 0
+        self.box = _box(workspace) if box is None else box
+
+    def where(self, x: np.ndarray) -> str:
+        """``x`` for a message: the point (m), or the pose ``p`` (m), ``φ`` (rad) in 6-D."""
+        if len(x) == 6:
+            L = self.robot.L  # type: ignore[attr-defined]
+            return f"p = {_fmt(tuple(x[:3]))} m, φ = {_fmt(tuple(np.asarray(x[3:]) / L))} rad"
+        return f"x = {_fmt(tuple(x))} m"
 
     def ik(self, x: np.ndarray, q_guess: np.ndarray | None) -> np.ndarray:
         try:
             return self.robot.ik(x, branch=self.branch, q_guess=q_guess)
         except RobotModelError:
             raise UnreachableWorkspaceError(
-                f"workspace point x = {_fmt(tuple(x))} m of the box {_box(self.ws)} is not "
+                f"workspace point {self.where(x)} of the box {self.box} is not "
                 f"reachable by {self.robot.name} on the {self.branch!r} branch within its joint "
                 "limits; shrink or move the workspace box, or choose another --branch "
                 f"({', '.join(self.robot.branch_names)}, or {WORST_BRANCH!r} for every branch "
@@ -345,16 +410,16 @@ class _Evaluator:
         """The quantities at ``x`` (IK seeded with ``q_guess``); refuses singular points."""
         self.count += 1
         q = self.ik(x, q_guess)
-        J, _Jinv, B, dB, dJx = self.robot._point_data(q)
+        J, Jinv, B, dB, dJx = self.robot._point_data(q)
         U, s, Vt = np.linalg.svd(J)
         if s[-1] < tol.SIGMA_MIN_J_THRESHOLD:
             raise SingularWorkspaceError(
                 f"{self.robot.name} is near a singularity in the workspace: σ_min(J) = {s[-1]:.4g} m/rad "
-                f"< threshold {tol.SIGMA_MIN_J_THRESHOLD:g} at x = {_fmt(tuple(x))} m, q = {_fmt(tuple(q))} "
+                f"< threshold {tol.SIGMA_MIN_J_THRESHOLD:g} at {self.where(x)}, q = {_fmt(tuple(q))} "
                 f"(branch {self.branch}); B(x) grows without bound there. Shrink the box or move it "
                 "away from that point" + (", or name another --branch." if self.ws.branch == WORST_BRANCH else ".")
             )
-        return _Point(q, B, dB, float(s[-1]), U[:, -1], Vt[-1], dJx)
+        return _Point(q, B, dB, float(s[-1]), U[:, -1], Vt[-1], dJx, Jinv)
 
 
 def _box(ws: Workspace) -> str:
@@ -362,7 +427,19 @@ def _box(ws: Workspace) -> str:
 
 
 def _structured_points(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Corners, edge midpoints, face centres and the centre of the box (27 points)."""
+    """Corners, edge midpoints, face centres and the centre of a 3-D box (27 points); in
+    another dimension m the 2^m corners, the 2m face centres and the centre."""
+    m = len(lo)
+    if m != 3:
+        mid = 0.5 * (lo + hi)
+        corners = np.array([np.where(np.array(c, dtype=bool), hi, lo) for c in itertools.product((0, 1), repeat=m)])
+        faces = []
+        for i in range(m):
+            for end in (lo[i], hi[i]):
+                f = mid.copy()
+                f[i] = end
+                faces.append(f)
+        return np.vstack([corners, np.array(faces), mid[None]])
     grid = np.stack(
         np.meshgrid(*[np.array([lo[i], 0.5 * (lo[i] + hi[i]), hi[i]]) for i in range(3)], indexing="ij"),
         axis=-1,
@@ -486,19 +563,29 @@ def _compute_bounds(
     show_progress: bool | None,
 ) -> BoundsResult:
     """:func:`compute_bounds` without the disk cache (arguments validated)."""
-    worst = workspace.branch == WORST_BRANCH
-    if worst:
-        names = robot.branch_names
-    else:
+    if workspace.branch != WORST_BRANCH:
         robot._check_branch_name(workspace.branch)
-        names = (workspace.branch,)
     lo = np.asarray(workspace.lower, dtype=float)
     hi = np.asarray(workspace.upper, dtype=float)
+    result = _search(robot, workspace, lo, hi, samples, seed, refine, sf, show_progress, _box(workspace))
+    if isinstance(robot, PointRobot):
+        return _exact_point(result, robot, workspace, sf)
+    return result
+
+
+def _search(
+    robot: Any, workspace: Workspace, lo: np.ndarray, hi: np.ndarray, samples: int, seed: int,
+    refine: bool, sf: float, show_progress: bool | None, box: str,
+) -> BoundsResult:
+    """The sampled search over the box ``[lo, hi]`` (3-D for a :class:`Robot`, 6-D for an
+    :class:`~lyapforce.plant.operational.Arm6`) on every branch asked for, and the worst case."""
+    worst = workspace.branch == WORST_BRANCH
+    names = robot.branch_names if worst else (workspace.branch,)
     pts = _structured_points(lo, hi)
     if samples > 0:
         from scipy.stats import qmc  # imported here: scipy.stats costs ~0.3 s at import
 
-        sob = qmc.Sobol(d=3, scramble=True, seed=seed)
+        sob = qmc.Sobol(d=len(lo), scramble=True, seed=seed)
         m = int(math.ceil(math.log2(max(samples, 1))))
         u = sob.random_base2(m)[:samples]
         pts = np.vstack([pts, lo + (hi - lo) * u])
@@ -519,7 +606,7 @@ def _compute_bounds(
     side_by_side = fork_workers(len(names)) > 1
 
     def one(name: str, bar: Any = None) -> tuple[BranchBounds | None, int]:
-        ev = _Evaluator(robot, workspace, name)
+        ev = _Evaluator(robot, workspace, name, box)
         try:
             return _bound_branch(ev, pts, lo, hi, refine, sf, SILENT if bar is None else bar), ev.count
         except UnreachableWorkspaceError:
@@ -548,7 +635,7 @@ def _compute_bounds(
     if not found:
         raise UnreachableWorkspaceError(
             f"no inverse-kinematics branch of {robot.name} ({', '.join(all_names)}) reaches every point "
-            f"of the box {_box(workspace)} within its joint limits; shrink or move the box."
+            f"of the box {box} within its joint limits; shrink or move the box."
         )
     # The worst case over the branches bounded (ties: the first branch in robot.branch_names).
     b_lm = min(found, key=lambda b: b.lambda_min)
@@ -566,7 +653,7 @@ def _compute_bounds(
             f"branches {', '.join(missed)} do not reach the whole box within the joint limits and "
             "are left out of the worst case"
         )
-    result = BoundsResult(
+    return BoundsResult(
         lambda_min=b_lm.lambda_min,
         lambda_max=b_lM.lambda_max,
         phi=b_ph.phi,
@@ -586,9 +673,114 @@ def _compute_bounds(
         branches=tuple(found),
         unreachable_branches=tuple(missed),
     )
-    if isinstance(robot, PointRobot):
-        return _exact_point(result, robot, workspace, sf)
-    return result
+
+
+#: The 6-DOF coordinates in words (the ``coordinates.convention`` of a 6-DOF result).
+COORDINATES_CONVENTION = (
+    "x = (p, L·φ): p the tool frame's origin in the base frame (m); φ the rotation vector of "
+    "R R₀ᵀ, i.e. R = exp([φ]×) R₀ with R the tool frame's orientation in the base frame (rad); "
+    "L a characteristic length (m). The twist (v, ω) in base axes is T(x) ẋ with "
+    "T = blockdiag(I₃, J_l(φ)/L), J_l the left Jacobian of SO(3); B = Tᵀ Λ T with "
+    "Λ = (J M⁻¹ Jᵀ)⁻¹ and J the tool frame's geometric Jacobian in base axes; every entry of B "
+    "is in kg and of J_x = ∂x/∂q in m/rad. A gain k_P acts on orientation as k_P·L² N·m/rad "
+    "near φ_d."
+)
+
+
+def coordinates_document(arm: Arm6, box: PoseBox) -> dict[str, Any]:
+    """The ``coordinates`` entry of a 6-DOF result: the convention, L, R₀ and the orientation box."""
+    c = box.coordinates
+    return {
+        "dof": 6,
+        "convention": COORDINATES_CONVENTION,
+        "frame": arm.frame,
+        "length_scale": float(c.length_scale),
+        "length_scale_unit": "m",
+        "reference_orientation": [float(v) for v in c.reference_orientation],
+        "reference_orientation_unit": "rad (rotation vector of R₀ in the base frame)",
+        "reference_rotation_matrix": [[float(v) for v in row] for row in arm.R0],
+        "orientation_box": {
+            "lower": [float(v) for v in box.orientation_lower],
+            "upper": [float(v) for v in box.orientation_upper],
+            "unit": "rad (components of φ)",
+        },
+        "x_lower": [float(v) for v in box.lower],
+        "x_upper": [float(v) for v in box.upper],
+        "x_unit": "m",
+    }
+
+
+def compute_pose_bounds(
+    arm: Arm6,
+    box: PoseBox,
+    *,
+    samples: int = DEFAULT_SAMPLES,
+    seed: int = 0,
+    refine: bool = True,
+    safety_factor: float = 1.0,
+    show_progress: bool | None = None,
+) -> BoundsResult:
+    """λ_m, λ_M (37), Φ (28) of the 6×6 B and σ_min(J_x) of a 6-joint arm over a pose box.
+
+    The same sampled search as :func:`compute_bounds` (structured points of the box — its
+    2⁶ corners, 12 face centres and centre — and a scrambled Sobol sequence in the six
+    coordinates, IK continuation on each branch, local refinement of each extreme), in the
+    coordinates ``x = (p, L·φ)`` of :mod:`lyapforce.plant.operational`. ``Φ = e_max ·
+    max_x max_{‖e‖=1} ‖Σ_{i=1}^6 e_i ∂B/∂x_i‖`` with e in those coordinates (m). A sampled
+    estimate, not a guaranteed bound.
+
+    Parameters
+    ----------
+    arm : Arm6
+        The 6-joint arm (:func:`lyapforce.plant.operational.load_arm6`); it is re-expressed
+        in ``box.coordinates`` if its own differ.
+    box : PoseBox
+        Position box (with e_max and branch: ``"worst"`` or one of ``arm.branch_names``)
+        × orientation box of φ around R₀.
+    samples, seed, refine, safety_factor, show_progress
+        As for :func:`compute_bounds`.
+
+    Returns
+    -------
+    BoundsResult
+        With ``coordinates`` (:func:`coordinates_document`); ``x`` of each extreme is
+        ``(p, L·φ)``.
+
+    Raises
+    ------
+    UnreachableWorkspaceError
+        A pose of the box unreachable on the named branch, or no branch reaches it all.
+    SingularWorkspaceError
+        σ_min(J_x) below ``tolerances.SIGMA_MIN_J_THRESHOLD`` at a pose of the box (shoulder,
+        elbow or wrist singularity); the message names the pose.
+    RobotModelError
+        A branch the arm does not have.
+    """
+    if not isinstance(arm, Arm6):
+        raise SpecError("robot.dof", f"6-DOF bounds need a 6-joint arm (dof = 6), got {type(arm).__name__}.")
+    if not isinstance(box, PoseBox):
+        raise SpecError("workspace", f"expected a PoseBox, got {type(box).__name__}.")
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 0:
+        raise SpecError("samples", f"must be an integer >= 0, got {samples!r}.")
+    sf = float(safety_factor)
+    if not math.isfinite(sf) or sf < 1.0:
+        raise SpecError("safety_factor", f"must be a finite number >= 1 (1 means none), got {safety_factor!r}.")
+    if arm.coordinates != box.coordinates:
+        arm = arm.with_coordinates(box.coordinates)
+    ws = box.workspace
+    if ws.branch != WORST_BRANCH and ws.branch not in arm.branch_names:
+        raise RobotModelError(
+            f"{arm.name} with six joints has no inverse-kinematics branch {ws.branch!r}; its branches are "
+            f"{', '.join(arm.branch_names)} (or {WORST_BRANCH!r} for every branch that reaches the box)."
+        )
+    lo = np.asarray(box.lower, dtype=float)
+    hi = np.asarray(box.upper, dtype=float)
+    text = (f"p in {list(ws.lower)} .. {list(ws.upper)} m × φ in {list(box.orientation_lower)} .. "
+            f"{list(box.orientation_upper)} rad")
+    result = _search(arm, ws, lo, hi, samples, seed, refine, sf, show_progress, text)
+    notes = (*result.notes, "6-DOF: position and orientation; λ_m, λ_M, Φ in kg and σ_min(J_x) in m/rad "
+             f"depend on L = {box.coordinates.length_scale:g} m")
+    return dataclasses.replace(result, coordinates=coordinates_document(arm, box), notes=notes)
 
 
 def _exact_point(result: BoundsResult, robot: PointRobot, workspace: Workspace, sf: float) -> BoundsResult:
@@ -618,23 +810,33 @@ def _bound_branch(
 ) -> BranchBounds:
     """Sample, then refine, the four extremes on the evaluator's branch."""
     n = len(pts)
+    m = len(lo)
+    nq = ev.robot.nq
     center = 0.5 * (lo + hi)
-    Q = np.empty((n, 3))
-    Bs = np.empty((n, 3, 3))
-    Ds = np.empty((n, 3, 3, 3))
+    Q = np.empty((n, nq))
+    Bs = np.empty((n, m, m))
+    Ds = np.empty((n, m, m, m))
     sig = np.empty(n)
     q_c = ev.ik(center, None)
     # Continuation: visit the points outwards from the centre and seed each IK with the
     # solution at the nearest point already solved, so that Newton stays on the branch.
     order = np.argsort(np.linalg.norm((pts - center) / np.where(hi > lo, hi - lo, 1.0), axis=1))
-    solved_x = np.empty((n + 1, 3))
-    solved_q = np.empty((n + 1, 3))
+    solved_x = np.empty((n + 1, m))
+    solved_q = np.empty((n + 1, nq))
     solved_x[0], solved_q[0] = center, q_c
+    # In 6-D the neighbours are farther apart: the guess is the first-order prediction
+    # q_near + J⁻¹(x_near)(x − x_near) (3-D keeps the neighbour's q itself).
+    predict = m != 3
+    solved_Jinv: list[np.ndarray | None] = [None] * (n + 1)
     for k, p in enumerate(order, start=1):
         near = int(np.argmin(np.sum((solved_x[:k] - pts[p]) ** 2, axis=1)))
-        pt = ev.at(pts[p], solved_q[near])
+        guess = solved_q[near]
+        if predict and solved_Jinv[near] is not None:
+            guess = guess + solved_Jinv[near] @ (pts[p] - solved_x[near])
+        pt = ev.at(pts[p], guess)
         Q[p], Bs[p], Ds[p], sig[p] = pt.q, pt.B, pt.dB, pt.sigma
         solved_x[k], solved_q[k] = pts[p], pt.q
+        solved_Jinv[k] = pt.Jinv
         if k % 64 == 0:
             bar.advance(64)
     bar.advance(n % 64)
@@ -695,7 +897,10 @@ def _refine(
         return None
     span = np.where(free, hi - lo, 1.0)
     sign = 1.0 if key in ("lambda_min", "sigma") else -1.0
-    state = {"q": q0.copy()}
+    state: dict[str, Any] = {"q": q0.copy(), "e": None}
+    # In 6-D the sweep of directions dominates a refinement step: the ascent there starts
+    # from the previous step's maximiser (the final value below is a full sweep again).
+    warm = len(lo) != 3
 
     def full(z: np.ndarray) -> np.ndarray:
         x = lo.copy()
@@ -706,8 +911,10 @@ def _refine(
         pt = ev.at(full(z), state["q"])
         state["q"] = pt.q
         if key == "phi":
-            val = float(phi_unit(pt.dB)[0][0])
-            return sign * val, np.zeros(int(free.sum()))  # gradient by finite differences
+            vals, e = phi_unit(pt.dB, start=state["e"] if warm else None)
+            if warm:
+                state["e"] = e[0]
+            return sign * float(vals[0]), np.zeros(int(free.sum()))  # gradient by finite differences
         if key == "sigma":
             # ∂σ_min/∂x_i = u^T (∂J/∂x_i) v for the smallest singular triple (simple σ).
             g = np.einsum("a,iab,b->i", pt.u, pt.dJx, pt.v)
@@ -722,8 +929,9 @@ def _refine(
     z0 = ((x0 - lo) / span)[free]
     bounds = [(0.0, 1.0)] * int(free.sum())
     if key == "phi":
+        # 6-D: each finite-difference gradient costs seven evaluations; fewer iterations
         res = minimize(lambda z: fun(z)[0], z0, method="L-BFGS-B", bounds=bounds,
-                       options={"maxiter": 40, "eps": 1e-6})
+                       options={"maxiter": 40 if len(lo) == 3 else 12, "eps": 1e-6})
     else:
         res = minimize(fun, z0, jac=True, method="L-BFGS-B", bounds=bounds, options={"maxiter": 60})
     x = full(np.clip(res.x, 0.0, 1.0))
