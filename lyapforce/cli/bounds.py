@@ -292,6 +292,8 @@ def bounds_command(
     )
     six = {"--reference-orientation": reference_orientation, "--orientation-box": orientation_box,
            "--length-scale": length_scale}
+    if dof is not None and dof not in (3, 6):
+        fail(f"--dof: {dof} active joints is not offered; use 3 (position) or 6 (position and orientation).")
     if (dof or spec.dof) == 6:
         _bounds6(spec, dof, ws, six, samples, seed, no_refine, safety_factor, proof, as_json, quiet)
         return
@@ -299,8 +301,6 @@ def bounds_command(
     if given6:
         fail(f"{', '.join(given6)} only appl{'ies' if len(given6) == 1 else 'y'} to --dof 6 (position and "
              "orientation); add --dof 6 or drop them.")
-    if dof is not None and dof != 3:
-        fail(f"--dof: {dof} active joints is not offered; use 3 (position) or 6 (position and orientation).")
     model = load_robot(spec)
     if proof:
         _prove(model, ws, spec, workspace, centre, budget, as_json, quiet)
