@@ -71,6 +71,8 @@ __all__ = [
     "DerivationError",
     "derive",
     "reduce_unit_normal",
+    "law_11_of",
+    "law_16_of",
 ]
 
 
@@ -613,6 +615,19 @@ def _window_bound(slack: sp.Expr) -> tuple[str, sp.Expr]:
 
 
 # --------------------------------------------------------------------------- the control laws
+def law_11_of(S: SimpleNamespace) -> sp.Matrix:
+    """The input (11) ``ũ = −k_D ẋ + k_P (x_d − x) + k_F (f_d − f) + k_I w``, ``w = ∫(f_d − f)``,
+    in the vectors of ``S`` (``xdot``, ``x``, ``x_d``, ``f``, ``f_d``, ``w``: any dimension m)."""
+    return -S.kd * S.xdot + S.kp * (S.x_d - S.x) + S.kf * (S.f_d - S.f) + S.ki * S.w
+
+
+def law_16_of(S: SimpleNamespace) -> sp.Matrix:
+    """The parallel law (16) ``u = ũ + g + f_d`` (gravity compensation, force feed-forward) in
+    the vectors of ``S``, any dimension m (:mod:`lyapforce.derivation.general` uses m = 6).
+    Written out term by term, so that the proof ``16_is_11`` compares two statements."""
+    return -S.kd * S.xdot + S.kp * (S.x_d - S.x) + S.g + S.f_d + S.kf * (S.f_d - S.f) + S.ki * S.w
+
+
 def _control_laws(S: SimpleNamespace, prove: _Prover) -> dict[str, sp.Matrix]:
     """The laws (9), (11) and (16) in operational space and as the joint torques that realise them.
 
@@ -630,9 +645,9 @@ def _control_laws(S: SimpleNamespace, prove: _Prover) -> dict[str, sp.Matrix]:
         ``"tau_16"`` (``J^T (u - g) + g_Q``) and ``"tau_9"`` (``B_Q J^-1 (M_d^-1 ũ - Jdot qdot)
         + b_Q + J^T f``, with the bias ``b_Q = C_Q qdot + g_Q``), all 3x1.
     """
-    kp, kd, kf, ki, v, x, f, f_d = S.kp, S.kd, S.kf, S.ki, S.xdot, S.x, S.f, S.f_d
-    law_11 = -kd * v + kp * (S.x_d - x) + kf * (f_d - f) + ki * S.w  # (11): ũ, w = int_0^t (f_d - f)
-    law_16 = -kd * v + kp * (S.x_d - x) + S.g + f_d + kf * (f_d - f) + ki * S.w  # (16)
+    f, f_d, v = S.f, S.f_d, S.xdot
+    law_11 = law_11_of(S)  # (11): ũ, w = int_0^t (f_d - f)
+    law_16 = law_16_of(S)  # (16)
     law_9 = S.B * law_11 / S.m_d + S.Cm * v + S.g + f  # (9) with M_d = m_d I, exact estimates
     prove("16_is_11", ("11", "16"), "(16) is the input (11) plus gravity compensation and force feed-forward: "
           "u = u~ + g + f_d", law_16 - (law_11 + S.g + f_d))
