@@ -32,9 +32,11 @@ class RobotEntry:
         Human title (documentation page heading).
     builders : tuple of (int, str)
         For each number of active joints offered (``robot.dof``, ``--dof``), the name of the
-        builder function in :mod:`lyapforce.plant.robots`; the first is the default.
+        builder function: in :mod:`lyapforce.plant.robots` for 3 joints, in
+        :mod:`lyapforce.plant.operational` for 6; the first is the default.
     frame : str
-        Default operational frame.
+        Default operational frame of the 3-joint model (a 6-joint builder has its own default
+        tool frame).
     frames : tuple of str
         The only frames accepted (empty: any frame of the model, checked when it is built).
     lockable : tuple of str
@@ -98,10 +100,10 @@ BUILTIN_ROBOTS: tuple[RobotEntry, ...] = (
     RobotEntry(
         name="panda",
         title="Franka Panda (reduced)",
-        builders=((3, "panda"),),
+        builders=((3, "panda"), (6, "panda_arm6")),
         frame="panda_hand_tcp",
         description="Franka Emika Panda from example-robot-data reduced to joints 1, 2 and 4 "
-        "(position).",
+        "(position), or made non-redundant with joint 3 locked at 0 rad (position and orientation).",
     ),
     RobotEntry(
         name="puma560",

@@ -189,8 +189,8 @@ def test_cli_dof6_json_has_todays_keys_and_the_coordinates() -> None:
     (["--orientation-box", "0.1:-0.1,0:0,0:0"], "--orientation-box"),
     (["--reference-orientation", "1,2"], "--reference-orientation"),
     (["--dof", "5"], "--dof"),
-    (["--robot", "panda"], "--dof"),
-], ids=["reaches-pi", "L-zero", "L-negative", "inverted", "r0-two", "dof-5", "panda-6"])
+    (["--robot", "point"], "--dof"),
+], ids=["reaches-pi", "L-zero", "L-negative", "inverted", "r0-two", "dof-5", "point-6"])
 def test_cli_dof6_bad_input_names_the_flag_and_exits_2(extra: list[str], flag: str) -> None:
     r = runner.invoke(app, [*ARGS, *extra])
     assert r.exit_code == 2, r.output

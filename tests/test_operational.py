@@ -190,8 +190,12 @@ def test_load_arm6_follows_the_catalogue_and_refuses_what_it_cannot_build() -> N
     arm = load_arm6(RobotSpec(name="ur5", dof=6), DOWN)
     assert arm.frame == "tool0" and arm.L == 0.1
     assert load_arm6(RobotSpec(name="puma560", dof=6)).frame == "link6"
+    panda = load_arm6(RobotSpec(name="panda", dof=6), DOWN)
+    assert "panda_joint3" not in panda.joint_names and panda.branch_names == ("single",)
+    q = panda.ik(np.array([0.45, 0.0, 0.3, 0.0, 0.0, 0.0]))
+    assert np.abs(panda.coords(q) - np.array([0.45, 0.0, 0.3, 0.0, 0.0, 0.0])).max() < 1e-10
     with pytest.raises(SpecError, match="robot.dof"):
-        RobotSpec(name="panda", dof=6)
+        RobotSpec(name="point", dof=6)
     with pytest.raises(RobotModelError, match="load_robot"):
         load_arm6(RobotSpec(name="ur5"))
 

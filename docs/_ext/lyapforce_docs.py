@@ -627,6 +627,10 @@ class RobotPage(Directive):
         if desc:
             facts += nodes.list_item("", _para("model: ", desc))
         facts += nodes.list_item("", _para("operational frame (default): ", _lit(robot.frame)))
+        known = _catalogue.entry(name)
+        if known is not None:
+            dofs = " or ".join(f"{d}{' (default)' if d == known.default_dof else ''}" for d in known.dofs)
+            facts += nodes.list_item("", _para("robot.dof (--dof): ", dofs, "; ", known.description))
         box, box_why = _robot_box(name)
         facts += nodes.list_item("", _para(
             "default box: lower ", _lit(str(list(box.lower))), ", upper ", _lit(str(list(box.upper))),

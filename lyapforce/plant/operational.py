@@ -90,6 +90,7 @@ __all__ = [
     "load_arm6",
     "ur5_arm6",
     "puma560_arm6",
+    "panda_arm6",
     "load_urdf6",
     "PANDA6_LOCK",
     "PHI_STEP",
@@ -697,3 +698,20 @@ def load_arm6(spec: RobotSpec, coordinates: OperationalCoordinates | None = None
             return build(coordinates=coordinates)
         return build(spec.frame, coordinates=coordinates)
     return load_urdf6(spec.urdf or "", spec.frame or "", spec.lock, spec.lock_values, coordinates)
+
+
+def panda_arm6(frame: str = "panda_hand_tcp", coordinates: OperationalCoordinates | None = None) -> Arm6:
+    """Franka Emika Panda (example-robot-data ``panda.urdf``) made non-redundant: six joints.
+
+    The Panda has seven joints; the paper's model needs m = n = 6, so ``panda_joint3`` (the
+    upper-arm roll) is locked at 0 rad and the fingers at 0 m (:data:`PANDA6_LOCK`). The
+    remaining joints 1, 2, 4, 5, 6, 7 have no lateral shoulder offset, so the model has the one
+    branch ``single`` (the solution the IK finds from the reference pose, Franka's "ready"
+    pose with joint 3 at 0).
+    """
+    path = _robots.example_robot_data_dir() / "panda_description" / "urdf" / "panda.urdf"
+    model = _robots._build_urdf_model(path)
+    reduced = _robots._reduce(model, tuple(PANDA6_LOCK), tuple(PANDA6_LOCK.values()), name="panda")
+    return Arm6(reduced, frame, coordinates, name="panda",
+                reference_q=np.array([0.0, -0.785, -2.356, 0.0, 1.571, 0.785]),
+                description=f"Franka Panda (example-robot-data), joint 3 locked at 0 rad, fingers at 0 m, tool frame {frame}")
