@@ -729,6 +729,11 @@ def compute_pose_bounds(
     max_x max_{‖e‖=1} ‖Σ_{i=1}^6 e_i ∂B/∂x_i‖`` with e in those coordinates (m). A sampled
     estimate, not a guaranteed bound.
 
+    ``"worst"`` keeps exactly the branches that (a) the IK seeds find at the centre of the
+    pose box and (b) the continuation then reaches at every sampled and refined pose within
+    the joint limits; any other branch is left out and listed in ``unreachable_branches``.
+    Like the bounds themselves this is established on the samples, not proved.
+
     Parameters
     ----------
     arm : Arm6
