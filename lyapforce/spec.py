@@ -28,10 +28,13 @@ from typing import Any
 
 import numpy as np
 
+from lyapforce import catalogue
 from lyapforce.errors import SpecError
 from lyapforce.runtime.io import not_a_file
 
 __all__ = [
+    "OperationalCoordinates",
+    "PoseBox",
     "Gains",
     "PlantBounds",
     "Environment",
@@ -663,7 +666,8 @@ class RobotSpec:
     Parameters
     ----------
     name : str
-        ``"ur5"``, ``"panda"``, ``"puma560"``, ``"point"`` or ``"urdf"``.
+        A built-in model (``lyapforce bounds --help`` and the robot pages list them) or
+        ``"urdf"`` for a URDF file.
     urdf : str, optional
         Path of a URDF file (``name = "urdf"``).
     frame : str, optional
@@ -674,6 +678,10 @@ class RobotSpec:
         Values of the locked joints, rad or m; zeros when empty.
     payload : float
         Extra point mass at the operational frame, kg.
+    dof : int
+        Active joints: 3 (position of the operational point; the default) or 6 (position
+        and orientation, the ``ur5`` and ``puma560`` built-ins and a URDF locked down to six
+        one-DOF joints).
     """
 
     name: str = "ur5"
@@ -682,15 +690,29 @@ class RobotSpec:
     lock: tuple[str, ...] = ()
     lock_values: tuple[float, ...] = ()
     payload: float = _within(0.0, default=0.0)
+    dof: int = 3
 
     def __post_init__(self) -> None:
         name = _text("robot.name", self.name).lower()
-        if name not in ("ur5", "panda", "puma560", "point", "urdf"):
+        builtins = catalogue.builtin_names()
+        if name not in (*builtins, catalogue.URDF_NAME):
             raise SpecError(
                 "robot.name",
-                f"unknown robot {shown(self.name)}; choose ur5, panda, puma560, point, or urdf with robot.urdf.",
+                f"unknown robot {shown(self.name)}; choose {', '.join(builtins)}, or "
+                f"{catalogue.URDF_NAME} with robot.urdf.",
             )
         _set(self, "name", name)
+        known = catalogue.entry(name)
+        offered = known.dofs if known is not None else catalogue.URDF_DOFS
+        dof = self.dof
+        if isinstance(dof, bool) or not isinstance(dof, int | float) or dof != int(dof) or int(dof) not in offered:
+            what = f"the built-in {name!r}" if known is not None else "a URDF model"
+            raise SpecError(
+                "robot.dof",
+                f"{what} offers {' or '.join(map(str, offered))} active joints (3: position; 6: position "
+                f"and orientation), got {shown(dof)}.",
+            )
+        _set(self, "dof", int(dof))
         if name == "urdf" and not self.urdf:
             raise SpecError("robot.urdf", "name = 'urdf' needs the path of a URDF file in robot.urdf.")
         if _text("robot.urdf", self.urdf, optional=True) is not None and not self.urdf.strip():
@@ -714,14 +736,26 @@ class RobotSpec:
         if name == "urdf" and not self.frame:
             raise SpecError("robot.frame", "a URDF robot needs the name of its operational frame "
                                            "(a link or joint of the URDF, e.g. frame = \"tool0\").")
-        if self.lock and name not in ("urdf", "ur5"):
-            raise SpecError("robot.lock", f"the built-in {name!r} fixes its own locked joints; use "
-                                          "name = 'urdf' with a URDF file to choose them.")
-        if name == "ur5" and vals and len(vals) != 3:
-            raise SpecError("robot.lock_values", "the UR5 built-in needs three wrist angles (rad).")
-        if name == "point" and self.frame not in (None, "tool"):
-            raise SpecError("robot.frame", f"unknown frame {shown(self.frame)} for the point model; its only "
-                                           "frame is 'tool'.")
+        if known is None:
+            return
+        if self.lock and (not known.lockable or self.dof == 6):
+            why = "all six joints are active" if known.lockable else "it fixes its own locked joints"
+            raise SpecError("robot.lock", f"the built-in {name!r} with dof = {self.dof} takes no lock ({why}); "
+                                          "use name = 'urdf' with a URDF file to choose the locked joints.")
+        if vals and (self.dof == 6 or not known.lock_values):
+            raise SpecError("robot.lock_values", f"the built-in {name!r} with dof = {self.dof} locks no joint "
+                                                 "at a value you choose; drop robot.lock_values.")
+        if vals and len(vals) != known.lock_values:
+            count = {1: "one", 2: "two", 3: "three"}.get(known.lock_values, str(known.lock_values))
+            raise SpecError("robot.lock_values", f"the built-in {name!r} needs {count} angles "
+                                                 f"(rad), one for each of {', '.join(known.lockable)}.")
+        if self.lock and tuple(self.lock) != known.lockable:
+            raise SpecError("robot.lock", f"the built-in {name!r} locks {', '.join(known.lockable)}; got "
+                                          f"{list(self.lock)}.")
+        if known.frames and self.frame not in (None, *known.frames):
+            raise SpecError("robot.frame", f"unknown frame {shown(self.frame)} for {known.title}; its only "
+                                           f"frame{'s are' if len(known.frames) > 1 else ' is'} "
+                                           f"{', '.join(map(repr, known.frames))}.")
 
 
 #: ``workspace.branch`` meaning "bound every reachable IK branch and keep the worst case".
@@ -735,8 +769,14 @@ NO_OFFSET_BRANCHES = ("front_up", "front_down", "back_up", "back_down")
 #: The one branch of a model whose IK has a single solution (the point model) or whose
 #: first three joints are not a waist and two parallel joints.
 SINGLE_BRANCH = "single"
+#: Wrist branches of a 6-joint arm (:mod:`lyapforce.plant.operational`): ``noflip`` when
+#: ``(a₄ × a₅) · a₆ > 0`` for the last three joint axes, ``flip`` when ``< 0``.
+WRIST_BRANCHES = ("noflip", "flip")
+#: Shoulder × elbow × wrist branches of a 6-joint arm with a lateral shoulder offset (UR5,
+#: Puma 560 with all six joints): up to eight inverse-kinematics solutions of a pose.
+ARM6_BRANCHES = tuple(f"{b}_{w}" for b in ARM_BRANCHES for w in WRIST_BRANCHES)
 #: Every value ``workspace.branch`` (and ``--branch``) accepts.
-BRANCH_NAMES = (WORST_BRANCH, *ARM_BRANCHES, *NO_OFFSET_BRANCHES, SINGLE_BRANCH)
+BRANCH_NAMES = (WORST_BRANCH, *ARM_BRANCHES, *NO_OFFSET_BRANCHES, SINGLE_BRANCH, *ARM6_BRANCHES)
 _LEGACY_BRANCHES = ("elbow_up", "elbow_down", "any")
 
 
@@ -841,6 +881,97 @@ class Workspace:
         r = self.e_max if radius is None else float(radius)
         return max(max(lo - (c - r), (c + r) - hi)
                    for lo, c, hi in zip(self.lower, centre, self.upper, strict=True))
+
+
+#: Default characteristic length L of the orientation coordinates L·φ, m.
+DEFAULT_LENGTH_SCALE = 0.1
+#: How close |φ| may come to π on an orientation box, rad: the rotation vector's log map is
+#: not smooth at |φ| = π (two vectors name the same rotation there).
+PI_MARGIN = 1e-3
+
+
+@dataclass(frozen=True)
+class OperationalCoordinates:
+    """The 6-DOF operational coordinates x = (p, L·φ) of a tool frame.
+
+    ``p`` is the tool frame's origin in the base frame (m); ``φ`` the rotation vector of
+    ``R R₀ᵀ`` (``R = exp([φ]×) R₀``, R the tool frame's orientation in the base frame); ``L``
+    a characteristic length that gives the orientation coordinates the unit of a length.
+
+    Parameters
+    ----------
+    reference_orientation : (3,) float
+        R₀ as a rotation vector in the base frame, rad (tool pointing down: (π, 0, 0)). Any
+        finite vector: the |φ| < π rule applies to φ, never to R₀.
+    length_scale : float
+        L, m (> 0; default 0.1).
+    """
+
+    reference_orientation: Vec3 = (0.0, 0.0, 0.0)
+    length_scale: float = _within(0.0, exclusive=True, default=DEFAULT_LENGTH_SCALE)
+
+    def __post_init__(self) -> None:
+        _set(self, "reference_orientation", _vec3("workspace.reference_orientation", self.reference_orientation))
+        rng = field_range(OperationalCoordinates, "length_scale")
+        assert rng is not None
+        _set(self, "length_scale", rng.check("workspace.length_scale", self.length_scale, unit="m"))
+
+
+@dataclass(frozen=True)
+class PoseBox:
+    """A pose box: a position box (with e_max and branch) × a box of φ components around R₀.
+
+    Parameters
+    ----------
+    workspace : Workspace
+        The position box of the tool frame's origin, the error radius e_max of (28) (in the
+        coordinates x = (p, L·φ), m) and the IK branch.
+    orientation_lower, orientation_upper : (3,) float
+        Corners of the box of φ components, rad. Every φ of the box has |φ| < π − 1e-3.
+    coordinates : OperationalCoordinates
+        R₀ and L.
+    """
+
+    workspace: Workspace
+    orientation_lower: Vec3 = (0.0, 0.0, 0.0)
+    orientation_upper: Vec3 = (0.0, 0.0, 0.0)
+    coordinates: OperationalCoordinates = field(default_factory=OperationalCoordinates)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.workspace, Workspace):
+            raise SpecError("workspace", f"expected a Workspace, got {type(self.workspace).__name__}.")
+        if not isinstance(self.coordinates, OperationalCoordinates):
+            raise SpecError("coordinates", f"expected OperationalCoordinates, got {type(self.coordinates).__name__}.")
+        lo = _vec3("workspace.orientation_box", self.orientation_lower)
+        hi = _vec3("workspace.orientation_box", self.orientation_upper)
+        for i in range(3):
+            if lo[i] > hi[i]:
+                raise SpecError("workspace.orientation_box",
+                                f"inverted interval of φ_{i + 1}: min {lo[i]!r} > max {hi[i]!r}; swap them.")
+        far = [lo[i] if abs(lo[i]) >= abs(hi[i]) else hi[i] for i in range(3)]
+        reach = math.sqrt(sum(v * v for v in far))
+        if reach >= math.pi - PI_MARGIN:
+            raise SpecError(
+                "workspace.orientation_box",
+                f"reaches |φ| = {reach:.6g} rad at φ = ({', '.join(f'{v:g}' for v in far)}) rad; every φ "
+                f"of the box must have |φ| < π − {PI_MARGIN:g} rad (the rotation vector is not smooth at "
+                "|φ| = π). Shrink the orientation box, or choose a reference orientation R₀ nearer the "
+                "orientations of the task.",
+            )
+        _set(self, "orientation_lower", lo)
+        _set(self, "orientation_upper", hi)
+
+    @property
+    def lower(self) -> tuple[float, ...]:
+        """Lower corner of the box in x = (p, L·φ), m."""
+        L = self.coordinates.length_scale
+        return (*self.workspace.lower, *(L * v for v in self.orientation_lower))
+
+    @property
+    def upper(self) -> tuple[float, ...]:
+        """Upper corner of the box in x = (p, L·φ), m."""
+        L = self.coordinates.length_scale
+        return (*self.workspace.upper, *(L * v for v in self.orientation_upper))
 
 
 @dataclass(frozen=True)
@@ -1092,6 +1223,15 @@ class Problem:
             )
         if self.robot is not None and self.workspace is None and self.bounds is None:
             raise SpecError("workspace", "a [robot] problem needs a [workspace] box over which to bound B(x).")
+        if self.robot is not None and self.robot.dof != 3:
+            # The 6-DOF model exists (lyapforce.plant.operational) and is bounded by the bounds
+            # command; a problem file's pose box, orientation and analysis do not yet.
+            raise SpecError(
+                "robot.dof",
+                f"dof = {self.robot.dof} (position and orientation) is not yet analysed from a problem "
+                "file; use dof = 3 here, and bound the 6-joint arm with `lyapforce bounds --robot "
+                f"{self.robot.name} --dof 6 ...`.",
+            )
         self.sensor.check_period(self.simulation.sample_period)
         mf = self.design.max_force
         if mf is not None and mf <= self.task.force:
@@ -1493,6 +1633,8 @@ def problem_json_schema() -> dict[str, Any]:
                 entry["description"] = i.doc
             if (table, i.name) == ("workspace", "method"):
                 entry["enum"] = list(BOUNDS_METHODS)
+            if (table, i.name) == ("robot", "dof"):
+                entry["enum"] = sorted({d for e in catalogue.BUILTIN_ROBOTS for d in e.dofs} | set(catalogue.URDF_DOFS))
             default = i.default
             if isinstance(default, Range):
                 default = {"min": default.lo, "max": default.hi}
