@@ -35,6 +35,7 @@ from _row import Row, best_of
 from lyapforce.analysis import linear as L
 from lyapforce.analysis import polytopic as P
 from lyapforce.analysis import sampled as S
+from lyapforce.analysis.grid import GainGrid
 from lyapforce.spec import Gains, PlantBounds
 
 BOUNDS = PlantBounds(lambda_max=5.0, phi=2.0, lambda_min=1.0, source="benchmark")
@@ -92,7 +93,7 @@ def _sdp_rows(vertices: str, target_s: float) -> list[Row]:
 def _grid_row() -> Row:
     kp = np.geomspace(100, 5000, 200)
     kd = np.geomspace(10, 500, 200)
-    t_ours, rc = _best(lambda: L.region_comparison(BOUNDS, K, 1.0, 5.0, kp, kd))
+    t_ours, rc = _best(lambda: L.region_comparison(BOUNDS, K, GainGrid(kp, kd, 1.0, 5.0)))
     sub_kp, sub_kd = np.meshgrid(kp[::10], kd[::10])
 
     def peer() -> int:

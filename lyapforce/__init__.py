@@ -64,6 +64,7 @@ _LAZY: dict[str, tuple[str, ...]] = {
     "plant.proof": ('ProvenBounds', 'proven_bounds',),
     "simulation.simulate": ('SensorModel', 'SimulationMetrics', 'SimulationResult',),
     "simulation.campaign": ('CampaignResult', 'Uncertainty', 'run_campaign',),
+    "analysis.grid": ('GainGrid',),
     "analysis.linear": ('LinearizedVerdict', 'RegionComparison', 'linearized_verdict', 'region_comparison',),
     "analysis.polytopic": ('PolytopicCertificate', 'max_decay_rate', 'polytopic_certificate',),
     "analysis.attraction": ('RegionOfAttraction', 'region_of_attraction',),
@@ -157,6 +158,7 @@ __all__ = [
     "CampaignResult",
     "Uncertainty",
     # beyond the paper (issue 7): linearised, polytopic, attraction, sampled-data
+    "GainGrid",
     "LinearizedVerdict",
     "RegionComparison",
     "linearized_verdict",

@@ -54,17 +54,17 @@ from datetime import UTC, datetime
 from importlib import metadata
 from typing import TYPE_CHECKING, Any, TypeVar
 
-import numpy as np
-
 from lyapforce import __version__
 from lyapforce.analysis.attraction import RegionOfAttraction, region_of_attraction
 from lyapforce.analysis.conditions import (
+    CertifiedRegion,
     CheckResult,
     DecayRate,
     certificate_failures,
-    certified_region_grid,
+    certified_region,
     linearized_decay_rate,
 )
+from lyapforce.analysis.grid import GainGrid
 from lyapforce.analysis.linear import (
     LinearizedVerdict,
     RegionComparison,
@@ -195,38 +195,27 @@ class Run:
         return self.summary.metrics.contact_losses > 0
 
 
-@dataclass(frozen=True)
-class RegionGrid:
-    """The certified region on a (k_P, k_D) grid at fixed k_F, k_I.
+@dataclass(frozen=True, eq=False)
+class RegionGrid(CertifiedRegion):
+    """The certified region of the job: a :class:`~lyapforce.analysis.conditions.CertifiedRegion`
+    on a log-spaced grid around the limits, plus what the job draws with it.
 
     Parameters
     ----------
-    kp : ndarray, shape (m,)
-        Grid of k_P, N/m (log-spaced).
-    kd : ndarray, shape (l,)
-        Grid of k_D, N s/m (log-spaced).
-    certified : ndarray of bool, shape (l, m)
-        ``certified[i, j]`` for ``(kd[i], kp[j])``.
-    kf, ki : float
-        The fixed k_F and k_I.
+    grid, certified, robustness, bounds
+        As in :class:`lyapforce.analysis.conditions.CertifiedRegion` (the grid holds k_P, k_D
+        and the chosen k_F, k_I; ``certified[i, j]`` is for ``(kd[i], kp[j])``; ``robustness``
+        is γ*, the factor by which λ_M and Φ may both grow at each point).
     chosen : tuple of float
         The chosen (k_P, k_D).
     limits : tuple of float
         (kp_min, kp_max, kd_min, kd_max) of the problem, drawn as a box.
-    robustness : ndarray, shape (l, m)
-        γ* at each grid point: the factor by which λ_M and Φ may both grow there.
     robustness_min : float
         γ_min of the design (the region with γ* >= γ_min is the robustly certified one).
     """
 
-    kp: np.ndarray
-    kd: np.ndarray
-    certified: np.ndarray
-    kf: float
-    ki: float
     chosen: tuple[float, float]
     limits: tuple[float, float, float, float]
-    robustness: np.ndarray | None = None
     robustness_min: float = 1.0
 
 
@@ -657,24 +646,22 @@ def _log_range(lo: float, hi: float, value: float) -> tuple[float, float]:
 def _region_stage(problem: Problem, pb: PlantBounds, gains: Gains, settings: JobSettings) -> RegionGrid:
     """Stage 6: the certified region on a (k_P, k_D) grid at the chosen k_F, k_I."""
     lim = problem.limits
-    region = certified_region_grid(
+    grid = GainGrid.spaced(
         gains.kf,
         gains.ki,
-        pb,
         kp_range=_log_range(lim.kp.lo, lim.kp.hi, gains.kp),
         kd_range=_log_range(lim.kd.lo, lim.kd.hi, gains.kd),
         n_kp=settings.region_points,
         n_kd=settings.region_points,
     )
+    region = certified_region(grid, pb)
     return RegionGrid(
-        kp=np.asarray(region.kp, dtype=float),
-        kd=np.asarray(region.kd, dtype=float),
-        certified=np.asarray(region.certified, dtype=bool),
-        kf=float(gains.kf),
-        ki=float(gains.ki),
+        grid=region.grid,
+        certified=region.certified,
+        robustness=region.robustness,
+        bounds=region.bounds,
         chosen=(float(gains.kp), float(gains.kd)),
         limits=(float(lim.kp.lo), float(lim.kp.hi), float(lim.kd.lo), float(lim.kd.hi)),
-        robustness=np.asarray(region.robustness, dtype=float),
         robustness_min=float(problem.design.robustness_min),
     )
 
@@ -713,7 +700,7 @@ def _beyond_stage(
     """
     env = problem.environment
     notes: list[str] = []
-    rc = region_comparison(pb, env, gains.kf, gains.ki, region.kp, region.kd)
+    rc = region_comparison(pb, env, region.grid)
     lv = linearized_verdict(gains, pb, env)
     if lv.lambda_min_assumed:
         notes.append("linearised verdict: λ_m not given; a fraction of λ_M was assumed.")

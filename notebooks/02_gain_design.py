@@ -27,12 +27,11 @@
 # %matplotlib inline
 from pathlib import Path
 
-import numpy as np
-
 import lyapforce
 from lyapforce import Gains, PlantBounds, load_problem
 from lyapforce.analysis.attraction import region_of_attraction
-from lyapforce.analysis.conditions import certified_region_grid, check
+from lyapforce.analysis.conditions import certified_region, check
+from lyapforce.analysis.grid import GainGrid
 from lyapforce.analysis.linear import region_comparison
 from lyapforce.analysis.polytopic import max_decay_rate
 from lyapforce.analysis.sampled import max_sample_period
@@ -80,9 +79,9 @@ for name, ev in r.certificate.eigenvalues.items():
 # %%
 phis = (0.0, 4.0, 16.0, 64.0)
 regions = [
-    certified_region_grid(
-        0.0, 5.0, PlantBounds(lambda_max=bounds.lambda_max, phi=phi, lambda_min=bounds.lambda_min),
-        kp_range=(50, 4000), kd_range=(5, 400), n_kp=160, n_kd=160,
+    certified_region(
+        GainGrid.spaced(0.0, 5.0, kp_range=(50, 4000), kd_range=(5, 400), n_kp=160, n_kd=160),
+        PlantBounds(lambda_max=bounds.lambda_max, phi=phi, lambda_min=bounds.lambda_min),
     )
     for phi in phis
 ]
@@ -113,7 +112,7 @@ print("solver:", design.stats)
 
 # %%
 g = design.gains
-here = certified_region_grid(g.kf, g.ki, bounds, kp_range=(50, 4000), kd_range=(5, 400), n_kp=160, n_kd=160)
+here = certified_region(GainGrid.spaced(g.kf, g.ki, kp_range=(50, 4000), kd_range=(5, 400), n_kp=160, n_kd=160), bounds)
 # figure: the tuned gains on their certified region
 plot_certified_region(here, points={"tuned": (g.kp, g.kd)})
 
@@ -136,7 +135,7 @@ fix = repair(bad, bounds, problem.limits, robustness=1.5, stiffness=problem.envi
 print("with γ >= 1.5:", fix.gains, "| γ* =", round(fix.margins.robustness, 3))
 # figure: the given and the repaired gains on the repaired gains' region
 plot_certified_region(
-    certified_region_grid(fix.gains.kf, fix.gains.ki, bounds, kp_range=(50, 4000), kd_range=(5, 400)),
+    certified_region(GainGrid.spaced(fix.gains.kf, fix.gains.ki, kp_range=(50, 4000), kd_range=(5, 400)), bounds),
     points={"given": (bad.kp, bad.kd), "repaired (γ ≥ 1.5)": (fix.gains.kp, fix.gains.kd)},
 )
 
@@ -148,12 +147,13 @@ plot_certified_region(
 
 # %%
 stiffness = (problem.environment.stiffness_min, problem.environment.stiffness_max)
-cmp = region_comparison(bounds, stiffness, g.kf, g.ki, np.geomspace(50, 4000, 40), np.geomspace(5, 400, 40))
+grid = GainGrid.spaced(g.kf, g.ki, kp_range=(50, 4000), kd_range=(5, 400), n_kp=40, n_kd=40)
+cmp = region_comparison(bounds, stiffness, grid)
 print(f"certified share of the stable grid: {cmp.certified_share:.1%} "
       f"(with Φ = 0: {cmp.certified_linear_share:.1%}); certified but unstable points: {cmp.certified_unstable}")
 # figure: the exact stable set of the linearised loop beneath the certified set, same grid
 plot_certified_region(
-    certified_region_grid(g.kf, g.ki, bounds, kp_range=(50, 4000), kd_range=(5, 400), n_kp=40, n_kd=40),
+    certified_region(grid, bounds),
     stable=cmp, points={"tuned": (g.kp, g.kd)},
 )
 

@@ -36,6 +36,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from lyapforce.analysis import attraction, linear, polytopic, sampled
+from lyapforce.analysis.grid import GainGrid
 from lyapforce.gains.synthesis import tune
 from lyapforce.plant.bounds import plant_bounds_for
 from lyapforce.spec import default_problem
@@ -76,10 +77,10 @@ print(
 kp_grid = np.geomspace(problem.limits.kp.lo, problem.limits.kp.hi, 60)
 kd_grid = np.geomspace(problem.limits.kd.lo, problem.limits.kd.hi, 60)
 cases = [(gains.kf, gains.ki), (1.0, 5.0), (2.0, 20.0)]
-comparisons = [linear.region_comparison(bounds, env, kf, ki, kp_grid, kd_grid) for kf, ki in cases]
+comparisons = [linear.region_comparison(bounds, env, GainGrid(kp_grid, kd_grid, kf, ki)) for kf, ki in cases]
 for rc in comparisons:
     print(
-        f"k_F = {rc.kf:.3g}, k_I = {rc.ki:.3g}: stable {rc.stable_count}/{len(kp_grid) * len(kd_grid)}, "
+        f"k_F = {rc.grid.kf:.3g}, k_I = {rc.grid.ki:.3g}: stable {rc.stable_count}/{rc.grid.size}, "
         f"certified share {rc.certified_share:.1%} (Φ = {rc.phi:.3g} kg), "
         f"{rc.certified_linear_share:.1%} at Φ = 0, certified-but-unstable {rc.certified_unstable}"
     )
@@ -100,7 +101,7 @@ for ax, rc in zip(axes, comparisons, strict=True):
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("k_P (N/m)")
-    ax.set_title(f"k_F = {rc.kf:.3g}, k_I = {rc.ki:.3g}")
+    ax.set_title(f"k_F = {rc.grid.kf:.3g}, k_I = {rc.grid.ki:.3g}")
 axes[0].set_ylabel("k_D (N s/m)")
 fig.suptitle("light: stable only · medium: + certified at Φ = 0 · dark: + certified with Φ")
 fig.tight_layout()
@@ -125,7 +126,8 @@ print("scope:", POLYTOPIC_ISOTROPIC.describe())
 
 # %%
 region = polytopic.polytopic_region(
-    bounds, env, 1.0, 5.0, np.geomspace(100, 5000, 8), np.geomspace(10, 500, 8), show_progress=False
+    bounds, env, GainGrid(np.geomspace(100, 5000, 8), np.geomspace(10, 500, 8), kf=1.0, ki=5.0),
+    show_progress=False,
 )
 print(region.counts)
 print("certified by the SDP, not by (41)–(43) (k_P, k_D):")

@@ -20,13 +20,14 @@ from lyapforce.analysis.conditions import (
     EQUATIONS,
     build_certificate,
     certificate_failures,
-    certified_region_grid,
+    certified_region,
     check,
     check_many,
     linearized_decay_rate,
     stiffness_pair,
     verify_certificate,
 )
+from lyapforce.analysis.grid import GainGrid
 from lyapforce.tolerances import CERTIFICATE_EIG_RTOL
 
 #: Relative agreement required between the module and the hand-typed reference.
@@ -381,13 +382,14 @@ def test_region_grid_shrinks_with_phi():
     b1 = PlantBounds(lambda_max=6, phi=0.0)
     b2 = PlantBounds(lambda_max=6, phi=20.0)
     kw = dict(kp_range=(50, 4000), kd_range=(5, 400), n_kp=60, n_kd=50)
-    r1 = certified_region_grid(1.0, 5.0, b1, **kw)
-    r2 = certified_region_grid(1.0, 5.0, b2, **kw)
+    grid = GainGrid.spaced(1.0, 5.0, **kw)
+    r1 = certified_region(grid, b1)
+    r2 = certified_region(grid, b2)
     assert r1.certified.shape == (50, 60)
     assert r2.fraction < r1.fraction
     assert not np.any(r2.certified & ~r1.certified)
     i, j = 20, 30
-    single = check(Gains(r1.kp[j], r1.kd[i], 1.0, 5.0), b1)
+    single = check(Gains(r1.grid.kp[j], r1.grid.kd[i], 1.0, 5.0), b1)
     assert single.certified == bool(r1.certified[i, j])
 
 
@@ -395,7 +397,8 @@ def test_plot_certified_region(tmp_path):
     from lyapforce.presentation.plots import plot_certified_region
 
     regs = [
-        certified_region_grid(1.0, 5.0, PlantBounds(lambda_max=6, phi=phi), kp_range=(50, 4000), kd_range=(5, 400), n_kp=40, n_kd=40)
+        certified_region(GainGrid.spaced(1.0, 5.0, kp_range=(50, 4000), kd_range=(5, 400), n_kp=40, n_kd=40),
+                         PlantBounds(lambda_max=6, phi=phi))
         for phi in (0.0, 16.0)
     ]
     fig = plot_certified_region(regs, tmp_path / "region.png", points={"tuned": (2000.0, 200.0)})

@@ -159,8 +159,9 @@ def test_region_grid_matches_the_window(job: JobResult):
     """
     r = job.region
     assert r is not None
-    KP, KD = np.meshgrid(r.kp, r.kd)
-    lo, hi = _window(KP, KD, r.kf, r.ki, job.bounds.plant.lambda_max, job.bounds.plant.phi)
+    KP, KD = np.meshgrid(r.grid.kp, r.grid.kd)
+    kf, ki = r.grid.kf, r.grid.ki
+    lo, hi = _window(KP, KD, kf, ki, job.bounds.plant.lambda_max, job.bounds.plant.phi)
     clear = np.abs(hi - lo) > 1e-6 * hi
     assert clear.mean() > 0.9
     np.testing.assert_array_equal(r.certified[clear], (hi > lo)[clear])
@@ -181,12 +182,14 @@ def test_beyond_exact_against_certified(job: JobResult):
     assert bb is not None and r is not None
     b = bb.comparison  # lyapforce.analysis.linear.RegionComparison, as the module computed it
     lM, phi, k_max = job.bounds.plant.lambda_max, job.bounds.plant.phi, env.stiffness_max
-    KP, KD = np.meshgrid(r.kp, r.kd)
-    stable = linear.isotropic_stable(KP, KD, r.kf, r.ki, lM, k_max)
-    cert = linear.paper_certified(KP, KD, r.kf, r.ki, lM, phi)
-    cert0 = linear.paper_certified(KP, KD, r.kf, r.ki, lM, 0.0)
-    assert len(b.kp) * len(b.kd) == KP.size
-    np.testing.assert_allclose(b.kp, r.kp, rtol=REL_TOL)
+    KP, KD = np.meshgrid(r.grid.kp, r.grid.kd)
+    kf, ki = r.grid.kf, r.grid.ki
+    stable = linear.isotropic_stable(KP, KD, kf, ki, lM, k_max)
+    cert = linear.paper_certified(KP, KD, kf, ki, lM, phi)
+    cert0 = linear.paper_certified(KP, KD, kf, ki, lM, 0.0)
+    assert b.grid.size == KP.size
+    assert b.grid == r.grid  # the comparison is computed on the region's own grid
+    np.testing.assert_allclose(b.grid.kp, r.grid.kp, rtol=REL_TOL)
     assert b.stable_count == stable.sum() > 0
     assert (b.certified_count, b.certified_linear_count) == (cert.sum(), cert0.sum())
     assert 0.0 <= b.certified_share <= b.certified_linear_share <= 1.0
@@ -195,10 +198,10 @@ def test_beyond_exact_against_certified(job: JobResult):
     assert b.certified_linear_share == pytest.approx((cert0 & stable).sum() / stable.sum(), rel=REL_TOL)
     assert b.certified_unstable == 0
     # Hand-typed: the same counts up to boundary points.
-    margin = KD * (KP + (1.0 + r.kf) * k_max) / (lM * r.ki * k_max) - 1.0
-    lo, hi = _window(KP, KD, r.kf, r.ki, lM, phi)
+    margin = KD * (KP + (1.0 + kf) * k_max) / (lM * ki * k_max) - 1.0
+    lo, hi = _window(KP, KD, kf, ki, lM, phi)
     clear = (np.abs(margin) > 1e-6) & (np.abs(hi - lo) > 1e-6 * hi)
-    np.testing.assert_array_equal(stable[clear], _hurwitz(KP, KD, r.kf, r.ki, lM, k_max)[clear])
+    np.testing.assert_array_equal(stable[clear], _hurwitz(KP, KD, kf, ki, lM, k_max)[clear])
     np.testing.assert_array_equal(cert[clear], (hi > lo)[clear])
 
 

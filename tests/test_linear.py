@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from lyapforce.analysis import linear as L
 from lyapforce.analysis.conditions import check
+from lyapforce.analysis.grid import GainGrid
 from lyapforce.errors import SpecError
 from lyapforce.spec import Environment, Gains, PlantBounds
 
@@ -148,7 +149,7 @@ def test_paper_certified_agrees_with_conditions_module(rng):
 
 def test_certified_region_lies_inside_the_exact_region():
     rc = L.region_comparison(
-        BOUNDS, ENV, 1.0, 5.0, np.geomspace(100, 5000, 25), np.geomspace(10, 500, 25)
+        BOUNDS, ENV, GainGrid(np.geomspace(100, 5000, 25), np.geomspace(10, 500, 25), 1.0, 5.0)
     )
     a = rc.arrays()
     assert rc.certified_unstable == 0
@@ -217,8 +218,8 @@ def test_linearized_verdict_without_lambda_min_says_so():
         ),
         (lambda: L.closed_loop_matrix(Gains(1, 1, 1, 1), -np.eye(3), 1.0), "positive definite"),
         (lambda: L.closed_loop_matrix(Gains(1, 1, 1, 1), 1.0, 1.0, (0, 0, 0)), "non-zero"),
-        (lambda: L.region_comparison(BOUNDS, ENV, 1, 5, [], [1.0]), "k_P"),
-        (lambda: L.region_comparison(BOUNDS, ENV, 1, 5, [1.0], [-1.0]), "k_D"),
+        (lambda: GainGrid([], [1.0], 1, 5), "grid.kp"),
+        (lambda: GainGrid([1.0], [-1.0], 1, 5), "grid.kd"),
     ],
     ids=["k-swapped", "k-three", "k-negative", "B-asym", "B-indef", "n-zero", "kp-empty", "kd-neg"],
 )

@@ -81,9 +81,9 @@ def _contour_sets(ax) -> list[ContourSet]:
 def test_region_grid_figure_draws_the_exact_stable_set_and_the_certified_set():
     job = synthetic_job()
     r = job.region
-    rc = region_comparison(job.bounds.plant, (1e4, 4e4), r.kf, r.ki, r.kp, r.kd)
+    rc = region_comparison(job.bounds.plant, (1e4, 4e4), r.grid)
     region = dataclasses.replace(r, certified=np.array(rc.certified))
-    assert 0 < rc.certified_count < rc.stable_count < len(r.kp) * len(r.kd)
+    assert 0 < rc.certified_count < rc.stable_count < r.grid.size
     with_stable = plot_region_grid(region, rc).axes[0]
     without = plot_region_grid(region).axes[0]
     labels = [t.get_text() for t in with_stable.get_legend().get_texts()]
@@ -134,13 +134,15 @@ def test_cli_and_report_simulation_figures_use_one_normal_error_sign(contact_run
 
 
 def test_plot_certified_region_draws_the_exact_stable_set_when_given():
-    from lyapforce.analysis.conditions import certified_region_grid
+    from lyapforce.analysis.conditions import certified_region
+    from lyapforce.analysis.grid import GainGrid
     from lyapforce.presentation.plots import plot_certified_region
 
     job = synthetic_job()
     b, r = job.bounds.plant, job.region
-    reg = certified_region_grid(r.kf, r.ki, b, kp_range=(10.0, 1e5), kd_range=(1.0, 2e3), n_kp=30, n_kd=30)
-    rc = region_comparison(b, (1e4, 4e4), r.kf, r.ki, reg.kp, reg.kd)
+    grid = GainGrid.spaced(r.grid.kf, r.grid.ki, kp_range=(10.0, 1e5), kd_range=(1.0, 2e3), n_kp=30, n_kd=30)
+    reg = certified_region(grid, b)
+    rc = region_comparison(b, (1e4, 4e4), grid)
     with_stable = plot_certified_region(reg, stable=rc).axes[0]
     without = plot_certified_region(reg).axes[0]
     labels = [t.get_text() for t in with_stable.get_legend().get_texts()]

@@ -7,6 +7,7 @@ import pytest
 
 from lyapforce.analysis import linear as L
 from lyapforce.analysis import polytopic as P
+from lyapforce.analysis.grid import GainGrid
 from lyapforce.errors import CertificateError, SpecError
 from lyapforce.spec import Gains, PlantBounds
 
@@ -64,7 +65,7 @@ def test_wide_inertia_range_is_certified(rng):
 def test_sdp_certifies_every_paper_certified_gain_and_more():
     """(41)–(43) at Φ = 0 ⊂ SDP-certified ⊂ stable, and the SDP adds gains (41)–(43) miss."""
     reg = P.polytopic_region(
-        BOUNDS, K, 0.0, 20.0, np.geomspace(100, 5000, 6), np.geomspace(10, 500, 6), normal=N
+        BOUNDS, K, GainGrid(np.geomspace(100, 5000, 6), np.geomspace(10, 500, 6), 0.0, 20.0), normal=N
     )
     sdp = np.array(reg.sdp_certified)
     pap0 = np.array(reg.paper_certified_linear)
@@ -167,14 +168,13 @@ def test_negative_alpha_is_refused():
         P.polytopic_certificate(Gains(1000, 100, 1, 5), BOUNDS, K, alpha=-1.0)
 
 
-@pytest.mark.parametrize(
-    "kp, kd, field",
-    [([np.inf, 100.0], [10.0], "kp_values"), ([100.0], [np.nan], "kd_values"),
-     ([], [10.0], "kp_values"), ([100.0], [-1.0], "kd_values")],
-    ids=["kp-inf", "kd-nan", "kp-empty", "kd-negative"],
-)
-def test_region_grid_axes_are_checked_as_for_region_comparison(kp, kd, field):
-    """Both region maps refuse the same axes (one check, linear.region_grid), before any SDP."""
-    for region in (P.polytopic_region, L.region_comparison):
-        with pytest.raises(SpecError, match=field):
-            region(BOUNDS, K, 0.0, 20.0, kp, kd)
+def test_polytopic_region_holds_its_grid_and_matches_region_comparison():
+    """The SDP map and the exact comparison on one GainGrid: same grid, same exact and (41)–(43) sets."""
+    grid = GainGrid(np.geomspace(100, 5000, 3), np.geomspace(10, 500, 2), 1.0, 5.0)
+    reg = P.polytopic_region(BOUNDS, K, grid, solver="SCS", show_progress=False)
+    rc = L.region_comparison(BOUNDS, K, grid)
+    assert reg.grid is grid and rc.grid is grid
+    assert np.shape(reg.stable) == grid.shape == (2, 3)
+    assert reg.stable == rc.stable
+    assert reg.paper_certified == rc.certified and reg.paper_certified_linear == rc.certified_linear
+    assert reg.counts["points"] == grid.size

@@ -21,6 +21,7 @@ import pytest
 
 from lyapforce.analysis.attraction import RegionOfAttraction
 from lyapforce.analysis.conditions import check
+from lyapforce.analysis.grid import GainGrid
 from lyapforce.analysis.linear import LinearizedVerdict, RegionComparison
 from lyapforce.analysis.polytopic import PolytopicCertificate
 from lyapforce.analysis.sampled import SamplePeriodLimit
@@ -165,11 +166,10 @@ def synthetic_job(name: str = "point-mass", description: str = "a test problem")
         ),
         campaign=synthetic_campaign(problem, gains),
         region=RegionGrid(
-            kp=kp,
-            kd=kd,
+            grid=GainGrid(kp, kd, kf=2.5, ki=12.75),
             certified=np.add.outer(np.log(kd), -0.5 * np.log(kp)) > 0.0,
-            kf=2.5,
-            ki=12.75,
+            robustness=np.exp(np.add.outer(np.log(kd), -0.5 * np.log(kp))),
+            bounds=plant,
             chosen=(2345.6, 312.25),
             limits=(50.0, 4000.0, 5.0, 400.0),
         ),
@@ -184,7 +184,7 @@ def synthetic_beyond(name: str = "") -> Beyond:
     grid = tuple(tuple(False for _ in range(31)) for _ in range(29))
     return Beyond(
         comparison=RegionComparison(
-            kp=tuple(np.geomspace(10.0, 1e5, 31)), kd=tuple(np.geomspace(1.0, 2e3, 29)), kf=2.5, ki=12.75,
+            grid=GainGrid(np.geomspace(10.0, 1e5, 31), np.geomspace(1.0, 2e3, 29), kf=2.5, ki=12.75),
             stable=grid, certified=grid, certified_linear=grid, stable_count=640, certified_count=120,
             certified_linear_count=160, certified_share=0.184, certified_linear_share=0.25,
             certified_unstable=0, lambda_max=6.0, phi=4.0, k_max=4e4,

@@ -11,6 +11,7 @@ import scipy.linalg
 
 from lyapforce.analysis import linear as L
 from lyapforce.analysis import sampled as S
+from lyapforce.analysis.grid import GainGrid
 from lyapforce.errors import SpecError
 from lyapforce.spec import Gains, PlantBounds, SensorSpec, default_problem, to_dict
 
@@ -219,7 +220,7 @@ def test_results_are_json_values():
 
     results = [
         L.linearized_verdict(GAINS, BOUNDS, K, n_random=4, refine=False),
-        L.region_comparison(BOUNDS, K, 1.0, 5.0, [100.0, 1000.0], [10.0, 100.0]),
+        L.region_comparison(BOUNDS, K, GainGrid([100.0, 1000.0], [10.0, 100.0], 1.0, 5.0)),
         P.polytopic_certificate(GAINS, BOUNDS, K),
         A.region_of_attraction(Gains(2000.0, 150.0, 2.0, 15.0), BOUNDS, K, 0.05),
         S.sampled_verdict(GAINS, BOUNDS, K, 1e-3),

@@ -51,6 +51,7 @@ from lyapforce.analysis.closedloop import (
     inertia_samples,
     stiffness_range,
 )
+from lyapforce.analysis.grid import GainGrid
 from lyapforce.errors import SpecError
 from lyapforce.spec import Gains, PlantBounds
 from lyapforce.tolerances import CERTIFICATE_EIG_RTOL
@@ -72,7 +73,7 @@ __all__ = [
     "build_certificate",
     "jacobi_scaled",
     "linearized_decay_rate",
-    "certified_region_grid",
+    "certified_region",
     "stiffness_pair",
 ]
 
@@ -993,26 +994,19 @@ class CertifiedRegion:
 
     Attributes
     ----------
-    kp : ndarray, shape (n_kp,)
-        Grid of k_P, N/m.
-    kd : ndarray, shape (n_kd,)
-        Grid of k_D, N·s/m.
-    certified : ndarray of bool, shape (n_kd, n_kp)
+    grid : GainGrid
+        The grid: axes k_P (N/m) and k_D (N·s/m), the fixed k_F and k_I.
+    certified : ndarray of bool, shape ``grid.shape`` (n_kd, n_kp)
         :func:`check_many` verdict at each grid point (rows: k_D).
-    robustness : ndarray, shape (n_kd, n_kp)
+    robustness : ndarray, shape ``grid.shape``
         γ* at each grid point (``> 1`` exactly where the window is non-empty).
-    kf, ki : float
-        The fixed gains.
     bounds : PlantBounds
         The bounds used.
     """
 
-    kp: np.ndarray
-    kd: np.ndarray
+    grid: GainGrid
     certified: np.ndarray
     robustness: np.ndarray
-    kf: float
-    ki: float
     bounds: PlantBounds
 
     @property
@@ -1021,63 +1015,32 @@ class CertifiedRegion:
         return float(np.mean(self.certified))
 
 
-def certified_region_grid(
-    kf: float,
-    ki: float,
-    bounds: PlantBounds,
-    *,
-    kp_range: tuple[float, float],
-    kd_range: tuple[float, float],
-    n_kp: int = 200,
-    n_kd: int = 200,
-    log: bool = True,
-) -> CertifiedRegion:
+def certified_region(grid: GainGrid, bounds: PlantBounds) -> CertifiedRegion:
     """Evaluate the certificate on a (k_P, k_D) grid: the data of a region picture.
 
     Parameters
     ----------
-    kf : float
-        k_F (fixed), dimensionless.
-    ki : float
-        k_I (fixed), 1/s.
+    grid : GainGrid
+        The grid (e.g. :meth:`GainGrid.spaced <lyapforce.analysis.grid.GainGrid.spaced>`).
     bounds : PlantBounds
         λ_M, Φ (and λ_m), kg.
-    kp_range : (float, float)
-        k_P range, N/m.
-    kd_range : (float, float)
-        k_D range, N·s/m.
-    n_kp : int
-        Grid points along k_P.
-    n_kd : int
-        Grid points along k_D.
-    log : bool
-        Geometric (default) or linear spacing.
 
     Returns
     -------
     CertifiedRegion
     """
-    space = np.geomspace if log else np.linspace
-    kp_lo, kp_hi = (float(v) for v in _array("kp_range", kp_range))
-    kd_lo, kd_hi = (float(v) for v in _array("kd_range", kd_range))
-    kp = space(kp_lo, kp_hi, int(n_kp))
-    kd = space(kd_lo, kd_hi, int(n_kd))
     res = check_many(
-        kp[None, :],
-        kd[:, None],
-        kf,
-        ki,
+        grid.kp[None, :],
+        grid.kd[:, None],
+        grid.kf,
+        grid.ki,
         lambda_max=bounds.lambda_max,
         phi=bounds.phi,
         lambda_min=bounds.lambda_min,
     )
     return CertifiedRegion(
-        kp=kp,
-        kd=kd,
+        grid=grid,
         certified=np.array(res.certified),
         robustness=np.array(res.robustness),
-        kf=float(kf),
-        ki=float(ki),
         bounds=bounds,
     )
-

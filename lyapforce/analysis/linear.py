@@ -43,9 +43,8 @@ nonlinear loop over ``||e|| <= e_max`` (see :mod:`lyapforce.analysis.attraction`
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -62,7 +61,7 @@ from lyapforce.analysis.closedloop import (
     unit_normal,
     window_nonempty,
 )
-from lyapforce.errors import SpecError
+from lyapforce.analysis.grid import GainGrid
 from lyapforce.spec import Gains, PlantBounds
 from lyapforce.tolerances import LINEAR_STABILITY_RTOL
 
@@ -84,7 +83,9 @@ __all__ = [
     "paper_certified",
     "inertia_samples",
     "linearized_verdict",
-    "region_grid",
+    "grid_verdicts",
+    "GridVerdicts",
+    "bool_grid",
     "region_comparison",
 ]
 
@@ -158,29 +159,11 @@ def characteristic_polynomials(
     return np.array(normal), np.array(tangential)
 
 
-def hurwitz_margin(kp: Any, kd: Any, kf: Any, ki: Any, beta: Any, stiffness: Any) -> np.ndarray:
-    """Relative Routh–Hurwitz margin of the normal channel (vectorised).
-
-    .. math:: m = \\frac{k_D (k_P + k'_F k) - \\beta k_I k}{k_D (k_P + k'_F k)}
-
-    i.e. ``Δ_2 / (Δ_1 a_2)`` of the normal cubic (:func:`lyapforce.analysis.closedloop.routh_margin`).
-    The isotropic loop is stable iff ``m > 0`` (all coefficients being positive).
-
-    Parameters
-    ----------
-    kp, kd, kf, ki : array_like
-        Gains, N/m, N s/m, 1, 1/s (broadcast together).
-    beta : array_like
-        Isotropic inertia, kg.
-    stiffness : array_like
-        k, N/m.
-
-    Returns
-    -------
-    ndarray
-        The margin, in ``(-inf, 1]``.
-    """
-    return routh_margin(kp, kd, kf, ki, beta, stiffness)
+#: Relative Routh–Hurwitz margin ``Δ_2 / (Δ_1 a_2)`` of the normal channel (vectorised): the
+#: function :func:`lyapforce.analysis.closedloop.routh_margin` under the name this module has
+#: always used, ``(k_D (k_P + k'_F k) − β k_I k) / (k_D (k_P + k'_F k))``; the isotropic loop is
+#: stable iff it is positive (all coefficients being positive).
+hurwitz_margin = routh_margin
 
 
 def routh_hurwitz_stable(gains: Gains, beta: float, stiffness: float) -> bool:
@@ -414,12 +397,8 @@ class RegionComparison:
 
     Attributes
     ----------
-    kp : tuple of float
-        Grid of k_P, N/m (columns).
-    kd : tuple of float
-        Grid of k_D, N s/m (rows).
-    kf, ki : float
-        The fixed gains, 1 and 1/s.
+    grid : GainGrid
+        The grid: k_P (N/m, columns), k_D (N s/m, rows), the fixed k_F (1) and k_I (1/s).
     stable : tuple of tuple of bool
         ``stable[i][j]``: the linearised loop at ``(kd[i], kp[j])`` is stable for every
         ``B = βI``, ``β <= λ_M``, ``k <= k_max`` (Routh–Hurwitz, exact).
@@ -439,10 +418,7 @@ class RegionComparison:
         The plant facts used, kg, kg, N/m.
     """
 
-    kp: tuple[float, ...]
-    kd: tuple[float, ...]
-    kf: float
-    ki: float
+    grid: GainGrid
     stable: tuple[tuple[bool, ...], ...]
     certified: tuple[tuple[bool, ...], ...]
     certified_linear: tuple[tuple[bool, ...], ...]
@@ -459,29 +435,50 @@ class RegionComparison:
     def arrays(self) -> dict[str, np.ndarray]:
         """The grids as numpy arrays (``kp``, ``kd``, ``stable``, ``certified``, ``certified_linear``)."""
         return {
-            "kp": np.asarray(self.kp),
-            "kd": np.asarray(self.kd),
+            "kp": np.asarray(self.grid.kp),
+            "kd": np.asarray(self.grid.kd),
             "stable": np.asarray(self.stable, dtype=bool),
             "certified": np.asarray(self.certified, dtype=bool),
             "certified_linear": np.asarray(self.certified_linear, dtype=bool),
         }
 
 
-def _bool_grid(a: np.ndarray) -> tuple[tuple[bool, ...], ...]:
-    return tuple(tuple(bool(v) for v in row) for row in a)
+def bool_grid(a: np.ndarray) -> tuple[tuple[bool, ...], ...]:
+    """A boolean verdict array as nested tuples (rows k_D), the form region results store."""
+    return tuple(tuple(bool(v) for v in row) for row in np.asarray(a))
 
 
-def region_grid(
+class GridVerdicts(NamedTuple):
+    """The exact and the (41)–(43) verdicts on a :class:`GainGrid` (arrays of ``grid.shape``).
+
+    Attributes
+    ----------
+    stable : ndarray of bool
+        :func:`isotropic_stable` at λ_M and k_max.
+    certified : ndarray of bool
+        :func:`paper_certified` with Φ.
+    certified_linear : ndarray of bool
+        :func:`paper_certified` with ``Φ = 0``.
+    lambda_max, phi, k_max : float
+        The plant facts used, kg, kg, N/m.
+    """
+
+    stable: np.ndarray
+    certified: np.ndarray
+    certified_linear: np.ndarray
+    lambda_max: float
+    phi: float
+    k_max: float
+
+
+def grid_verdicts(
     bounds: PlantBounds,
     stiffness: StiffnessLike,
-    kf: float,
-    ki: float,
-    kp_values: Sequence[float] | np.ndarray,
-    kd_values: Sequence[float] | np.ndarray,
+    grid: GainGrid,
     *,
     phi: float | None = None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """A validated (k_P, k_D) grid with its exact and its (41)–(43) verdicts.
+) -> GridVerdicts:
+    """The exact and the (41)–(43) verdicts on a (k_P, k_D) grid.
 
     The common ground of :func:`region_comparison` and
     :func:`lyapforce.analysis.polytopic.polytopic_region`.
@@ -492,50 +489,40 @@ def region_grid(
         λ_M and Φ, kg.
     stiffness : Environment, (float, float) or float
         Stiffness range, N/m (its largest k decides exact stability).
-    kf, ki : float
-        The fixed gains.
-    kp_values, kd_values : sequence of float
-        Grid axes, N/m and N s/m (non-empty, positive, finite).
+    grid : GainGrid
+        The grid (validated when it was built).
     phi : float, optional
         Φ of (28) for the certificate, kg; default ``bounds.phi``.
 
     Returns
     -------
-    kp, kd : (n_p,), (n_d,) ndarray
-        The axes.
-    stable, certified, certified_linear : (n_d, n_p) ndarray of bool
+    GridVerdicts
         Rows k_D, columns k_P: :func:`isotropic_stable`, and :func:`paper_certified` with Φ and
         with ``Φ = 0``.
 
     Raises
     ------
     SpecError
-        For an empty, non-positive or non-finite axis (named ``kp_values`` / ``kd_values``),
-        checked first, or an invalid stiffness range.
+        For an invalid stiffness range.
     """
-    kp = np.asarray(kp_values, dtype=float).reshape(-1)
-    kd = np.asarray(kd_values, dtype=float).reshape(-1)
-    if kp.size == 0 or np.any(kp <= 0) or not np.all(np.isfinite(kp)):
-        raise SpecError("kp_values", "give a non-empty grid of positive k_P values, N/m.")
-    if kd.size == 0 or np.any(kd <= 0) or not np.all(np.isfinite(kd)):
-        raise SpecError("kd_values", "give a non-empty grid of positive k_D values, N s/m.")
     _, k_max = stiffness_range(stiffness)
     lam_max = float(bounds.lambda_max)
     ph = float(bounds.phi if phi is None else phi)
-    KP, KD = np.meshgrid(kp, kd)
-    stable = isotropic_stable(KP, KD, kf, ki, lam_max, k_max)
-    cert = paper_certified(KP, KD, kf, ki, lam_max, ph)
-    cert_lin = paper_certified(KP, KD, kf, ki, lam_max, 0.0)
-    return kp, kd, stable, cert, cert_lin
+    KP, KD = grid.mesh()
+    return GridVerdicts(
+        stable=isotropic_stable(KP, KD, grid.kf, grid.ki, lam_max, k_max),
+        certified=paper_certified(KP, KD, grid.kf, grid.ki, lam_max, ph),
+        certified_linear=paper_certified(KP, KD, grid.kf, grid.ki, lam_max, 0.0),
+        lambda_max=lam_max,
+        phi=ph,
+        k_max=float(k_max),
+    )
 
 
 def region_comparison(
     bounds: PlantBounds,
     stiffness: StiffnessLike,
-    kf: float,
-    ki: float,
-    kp_values: Sequence[float] | np.ndarray,
-    kd_values: Sequence[float] | np.ndarray,
+    grid: GainGrid,
     *,
     phi: float | None = None,
 ) -> RegionComparison:
@@ -547,10 +534,8 @@ def region_comparison(
         λ_M and Φ.
     stiffness : Environment, (float, float) or float
         Stiffness range, N/m (only k_max matters for the isotropic exact region).
-    kf, ki : float
-        Fixed k_F (1) and k_I (1/s).
-    kp_values, kd_values : array_like
-        Grid axes, N/m and N s/m, positive.
+    grid : GainGrid
+        The (k_P, k_D) grid at fixed k_F, k_I.
     phi : float, optional
         Φ to certify with, kg; default ``bounds.phi``.
 
@@ -558,31 +543,25 @@ def region_comparison(
     -------
     RegionComparison
     """
-    kp, kd, stable, cert, cert_lin = region_grid(bounds, stiffness, kf, ki, kp_values, kd_values,
-                                                 phi=phi)
-    _, k_max = stiffness_range(stiffness)
-    lam_max = float(bounds.lambda_max)
-    ph = float(bounds.phi if phi is None else phi)
+    v = grid_verdicts(bounds, stiffness, grid, phi=phi)
+    stable, cert, cert_lin = v.stable, v.certified, v.certified_linear
     n_stable = int(stable.sum())
 
     def share(c: np.ndarray) -> float:
         return float((c & stable).sum() / n_stable) if n_stable else 0.0
 
     return RegionComparison(
-        kp=tuple(float(v) for v in kp),
-        kd=tuple(float(v) for v in kd),
-        kf=float(kf),
-        ki=float(ki),
-        stable=_bool_grid(stable),
-        certified=_bool_grid(cert),
-        certified_linear=_bool_grid(cert_lin),
+        grid=grid,
+        stable=bool_grid(stable),
+        certified=bool_grid(cert),
+        certified_linear=bool_grid(cert_lin),
         stable_count=n_stable,
         certified_count=int(cert.sum()),
         certified_linear_count=int(cert_lin.sum()),
         certified_share=share(cert),
         certified_linear_share=share(cert_lin),
         certified_unstable=int(((cert | cert_lin) & ~stable).sum()),
-        lambda_max=lam_max,
-        phi=ph,
-        k_max=k_max,
+        lambda_max=v.lambda_max,
+        phi=v.phi,
+        k_max=v.k_max,
     )

@@ -58,7 +58,6 @@ from __future__ import annotations
 
 import time
 import warnings
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -75,7 +74,8 @@ from lyapforce.analysis.closedloop import (
     stiffness_range,
     unit_normal,
 )
-from lyapforce.analysis.linear import region_grid
+from lyapforce.analysis.grid import GainGrid
+from lyapforce.analysis.linear import bool_grid, grid_verdicts
 from lyapforce.errors import CertificateError, SolverInaccurateWarning, SpecError
 from lyapforce.spec import Gains, PlantBounds
 from lyapforce.tolerances import (
@@ -754,10 +754,10 @@ class PolytopicRegion:
 
     Attributes
     ----------
-    kp, kd : tuple of float
-        Grid axes, N/m (columns) and N s/m (rows).
-    kf, ki, alpha : float
-        Fixed gains and the decay rate required of the SDP.
+    grid : GainGrid
+        The grid: k_P (N/m, columns), k_D (N s/m, rows), the fixed k_F and k_I.
+    alpha : float
+        The decay rate required of the SDP, 1/s.
     vertices : str
         Inertia set covered by the SDP.
     lyapunov : str
@@ -778,10 +778,7 @@ class PolytopicRegion:
         Total SDP time, s.
     """
 
-    kp: tuple[float, ...]
-    kd: tuple[float, ...]
-    kf: float
-    ki: float
+    grid: GainGrid
     alpha: float
     vertices: str
     lyapunov: str
@@ -797,10 +794,7 @@ class PolytopicRegion:
 def polytopic_region(
     bounds: PlantBounds,
     stiffness: StiffnessLike,
-    kf: float,
-    ki: float,
-    kp_values: Sequence[float] | np.ndarray,
-    kd_values: Sequence[float] | np.ndarray,
+    grid: GainGrid,
     *,
     alpha: float = 0.0,
     vertices: VertexMode = "isotropic",
@@ -817,10 +811,8 @@ def polytopic_region(
         λ_m, λ_M, Φ.
     stiffness : Environment, (float, float) or float
         Stiffness range, N/m.
-    kf, ki : float
-        Fixed k_F (1) and k_I (1/s).
-    kp_values, kd_values : array_like
-        Grid axes, N/m and N s/m.
+    grid : GainGrid
+        The (k_P, k_D) grid at fixed k_F (1) and k_I (1/s).
     alpha : float
         Decay rate required of the SDP, 1/s.
     vertices : {"isotropic", "aligned", "full"}
@@ -841,22 +833,21 @@ def polytopic_region(
     """
     from lyapforce.runtime.progress import progress_bar
 
-    kp, kd, stable, pap, pap0 = region_grid(bounds, stiffness, kf, ki, kp_values, kd_values)
+    v = grid_verdicts(bounds, stiffness, grid)
+    stable, pap, pap0 = v.stable, v.certified, v.certified_linear
     prob = PolytopicProblem(
         bounds, stiffness, vertices=vertices, lyapunov=lyapunov, normal=normal, solver=solver
     )
     sdp = np.zeros_like(stable)
     total = 0.0
-    with progress_bar(int(stable.size), "polytopic SDP grid", show=show_progress) as bar:
-        for i in range(kd.size):
-            for j in range(kp.size):
-                if stable[i, j]:  # an unstable vertex cannot have a Lyapunov function
-                    c = prob.solve(Gains(kp[j], kd[i], kf, ki), alpha=alpha)
-                    sdp[i, j] = c.certified
-                    total += c.solve_time_s
-                bar.advance()
+    with progress_bar(grid.size, "polytopic SDP grid", show=show_progress) as bar:
+        for i, j in np.ndindex(*grid.shape):
+            if stable[i, j]:  # an unstable vertex cannot have a Lyapunov function
+                c = prob.solve(grid.gains(i, j), alpha=alpha)
+                sdp[i, j] = c.certified
+                total += c.solve_time_s
+            bar.advance()
     only = sdp & ~pap0
-    grid = lambda a: tuple(tuple(bool(v) for v in row) for row in a)  # noqa: E731
     counts = {
         "points": int(stable.size),
         "stable": int(stable.sum()),
@@ -868,20 +859,15 @@ def polytopic_region(
         "sdp_unstable": int((sdp & ~stable).sum()),
     }
     return PolytopicRegion(
-        kp=tuple(float(v) for v in kp),
-        kd=tuple(float(v) for v in kd),
-        kf=float(kf),
-        ki=float(ki),
+        grid=grid,
         alpha=float(alpha),
         vertices=vertices,
         lyapunov=lyapunov,
-        stable=grid(stable),
-        sdp_certified=grid(sdp),
-        paper_certified=grid(pap),
-        paper_certified_linear=grid(pap0),
-        sdp_only=tuple(
-            (float(kp[j]), float(kd[i])) for i, j in zip(*np.nonzero(only), strict=True)
-        ),
+        stable=bool_grid(stable),
+        sdp_certified=bool_grid(sdp),
+        paper_certified=bool_grid(pap),
+        paper_certified_linear=bool_grid(pap0),
+        sdp_only=grid.points(only),
         counts=counts,
         solve_time_s=total,
     )

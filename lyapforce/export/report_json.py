@@ -94,7 +94,7 @@ def job_document(job: JobResult) -> dict[str, Any]:
         rc, pc = b.comparison, b.polytopic
         linearised = {
             "exact_region": {
-                "grid_points": len(rc.kp) * len(rc.kd), "stable_count": rc.stable_count,
+                "grid_points": rc.grid.size, "stable_count": rc.stable_count,
                 "certified_count": rc.certified_count, "certified_share": rc.certified_share,
                 "certified_linear_share": rc.certified_linear_share,
                 "certified_unstable": rc.certified_unstable, "scope": _scope_doc(b.exact_scope),

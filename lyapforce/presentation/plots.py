@@ -299,7 +299,7 @@ def _stable_set(ax: Any, comparison: Any) -> Any:
     from matplotlib.patches import Patch
 
     st = np.asarray(comparison.stable, dtype=float)
-    kp, kd = np.asarray(comparison.kp), np.asarray(comparison.kd)
+    kp, kd = np.asarray(comparison.grid.kp), np.asarray(comparison.grid.kd)
     ax.contourf(kp, kd, st, levels=[0.5, 1.5], colors=[STABLE_FILL])
     if 0.0 < st.mean() < 1.0:
         ax.contour(kp, kd, st, levels=[0.5], colors=[STABLE_EDGE], linewidths=1.4)
@@ -333,7 +333,7 @@ def plot_certified_region(
     Parameters
     ----------
     regions : CertifiedRegion or sequence of CertifiedRegion
-        From :func:`lyapforce.analysis.conditions.certified_region_grid`, on the same kind of grid.
+        From :func:`lyapforce.analysis.conditions.certified_region`, on the same kind of grid.
     path : str or Path, optional
         Also save the figure here (PNG or SVG).
     labels : sequence of str, optional
@@ -361,12 +361,12 @@ def plot_certified_region(
     first = regs[0]
     handles: list[Any] = [] if stable is None else [_stable_set(ax, stable)]
     shift = 2 if stable is not None else 0  # green and on, apart from the stable set's blue
-    ax.contourf(first.kp, first.kd, first.certified.astype(float), levels=[0.5, 1.5], colors=[f"C{shift}"],
+    ax.contourf(first.grid.kp, first.grid.kd, first.certified.astype(float), levels=[0.5, 1.5], colors=[f"C{shift}"],
                 alpha=0.25)
     for i, (r, lab) in enumerate(zip(regs, labs, strict=True)):
         color = f"C{(i + shift) % 10}"
         if r.certified.any() and not r.certified.all():
-            ax.contour(r.kp, r.kd, r.certified.astype(float), levels=[0.5], colors=[color], linewidths=1.6)
+            ax.contour(r.grid.kp, r.grid.kd, r.certified.astype(float), levels=[0.5], colors=[color], linewidths=1.6)
         handles.append(Line2D([], [], color=color, lw=1.6, label=f"{lab} ({100 * r.fraction:.0f}% of grid)"))
     for j, (lab, (kp, kd)) in enumerate(dict(points or {}).items()):
         (h,) = ax.plot([kp], [kd], marker="o*sD^v"[j % 6], ls="none", ms=8, color="k", label=lab)
@@ -376,7 +376,7 @@ def plot_certified_region(
     ax.legend(handles=handles, loc="lower left", fontsize="small")
     ax.set_title(
         title
-        or f"certified (k_P, k_D) for k_F = {first.kf:g}, k_I = {first.ki:g} 1/s, λ_M = {first.bounds.lambda_max:g} kg",
+        or f"certified (k_P, k_D) for k_F = {first.grid.kf:g}, k_I = {first.grid.ki:g} 1/s, λ_M = {first.bounds.lambda_max:g} kg",
         fontsize="medium",
     )
     return _finish(fig, path)
@@ -391,7 +391,7 @@ def plot_region_grid(region: Any, comparison: Any = None, path: str | Path | Non
     Parameters
     ----------
     region : RegionGrid
-        :class:`lyapforce.job.RegionGrid`, the grid computed by the main job.
+        :class:`lyapforce.job.RegionGrid`, the certified region computed by the main job.
     comparison : RegionComparison, optional
         :func:`lyapforce.analysis.linear.region_comparison` on the same grid: its exact (Routh–Hurwitz)
         stable set of the linearised loop is filled and outlined under the certified set, so
@@ -408,13 +408,13 @@ def plot_region_grid(region: Any, comparison: Any = None, path: str | Path | Non
 
     fig = Figure(figsize=(6.0, 4.4), layout="constrained")
     ax = fig.subplots()
-    kp, kd = np.asarray(region.kp), np.asarray(region.kd)
+    kp, kd = np.asarray(region.grid.kp), np.asarray(region.grid.kd)
     cert = np.asarray(region.certified, dtype=float)
     handles: list[Any] = [] if comparison is None else [_stable_set(ax, comparison)]
     ax.contourf(kp, kd, cert, levels=[0.5, 1.5], colors=[CERTIFIED_FILL], alpha=0.9)
     ax.contour(kp, kd, cert, levels=[0.5], colors=[CERTIFIED_EDGE], linewidths=1.2)
     handles.append(Patch(fc=CERTIFIED_FILL, ec=CERTIFIED_EDGE, label="certified by (41)–(43)"))
-    if region.robustness is not None and region.robustness_min > 1.0:
+    if region.robustness_min > 1.0:
         gamma = np.nan_to_num(np.asarray(region.robustness, dtype=float), nan=0.0)
         if gamma.min() < region.robustness_min < gamma.max():
             ax.contour(kp, kd, gamma, levels=[region.robustness_min], colors=["#1b5e20"],

@@ -217,8 +217,7 @@ def _beyond(job: JobResult) -> dict[str, Any] | None:
     if b is None:
         return None
     rc, lv, pc, roa = b.comparison, b.linearized, b.polytopic, b.attraction
-    points = len(rc.kp) * len(rc.kd)
-    grid = f"{len(rc.kp)} × {len(rc.kd)} = {points} points"
+    grid = f"{rc.grid.kp.size} × {rc.grid.kd.size} = {rc.grid.size} points"
     exact = [
         {"label": "(k_P, k_D) grid of the certified region (section 8)", "value": grid},
         {"label": "stable: Routh–Hurwitz, for every B = βI with β ≤ λ_M and k ≤ k_max (exact)", "value": f"{rc.stable_count} points"},
@@ -392,11 +391,11 @@ def build_context(job: JobResult) -> dict[str, Any]:
     if job.region is not None:
         r = job.region
         region = {
-            "kf": fmt(r.kf),
-            "ki": fmt(r.ki),
+            "kf": fmt(r.grid.kf),
+            "ki": fmt(r.grid.ki),
             "kp": fmt(r.chosen[0]),
             "kd": fmt(r.chosen[1]),
-            "points": f"{len(r.kp)} × {len(r.kd)}",
+            "points": f"{r.grid.kp.size} × {r.grid.kd.size}",
             "gamma": fmt(r.robustness_min),
         }
     beyond = _beyond(job)
