@@ -190,7 +190,8 @@ def test_simulate_lyapunov_values_are_the_home_V(rng):
     N = 3
     Bs = np.stack([_point(rng)["B"] for _ in range(N)])
     xdot, x, w = rng.normal(size=(N, 3)), rng.normal(size=(N, 3)), rng.normal(size=(N, 3))
-    V = simulate.lyapunov_values(Bs, xdot, x, w, gains=g, rho=p["rho"], k=k, n=n, x0=p["x0"], x_d=p["x_d"], f_dn=p["f_dn"])
+    at = closedloop.EquilibriumInputs(n=n, x0=p["x0"], k=k, x_d=p["x_d"], f_dn=p["f_dn"])
+    V = simulate.lyapunov_values(Bs, xdot, x, w, gains=g, rho=p["rho"], at=at)
     for i in range(N):
         q = dict(p, B=Bs[i], xdot=xdot[i], w=w[i])
         x_inf = _sym(D.objects["x_inf"], q).reshape(3)

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from lyapforce import tolerances as tol
+from lyapforce.analysis.closedloop import EquilibriumInputs
 from lyapforce.errors import SimulationError, SpecError
 from lyapforce.plant.robots import PointRobot, load_robot
 from lyapforce.simulation.simulate import (
@@ -154,7 +155,7 @@ def test_lyapunov_values_match_quadratic_form_30(rng):
     A = rng.normal(size=(N, 3, 3))
     B = A @ np.swapaxes(A, 1, 2) + 2 * np.eye(3)
     xdot, x, integral = rng.normal(size=(N, 3)), rng.normal(size=(N, 3)), rng.normal(size=(N, 3))
-    V = lyapunov_values(B, xdot, x, integral, gains=g, rho=rho, k=k, n=n, x0=x0, x_d=x_d, f_dn=fdn)
+    V = lyapunov_values(B, xdot, x, integral, gains=g, rho=rho, at=EquilibriumInputs(n, x0, k, x_d, fdn))
     x_inf, _ = equilibrium(n, x0, k, x_d, fdn)
     for i in range(N):
         e = x_inf - x[i]

@@ -33,6 +33,7 @@ Units: k_P N/m, k_D N·s/m, k_F 1, k_I 1/s, ρ 1/s, λ and B kg, k N/m, e m, ẋ
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any, NamedTuple
 
@@ -60,6 +61,7 @@ __all__ = [
     "open_loop_matrix",
     "lyapunov_matrix",
     "lyapunov_value",
+    "EquilibriumInputs",
     "lyapunov_values",
     "equilibrium",
     "integral_state",
@@ -599,6 +601,31 @@ def equilibrium_integral(gains: Gains, *, n: Any, x0: Any, k: float, x_d: Any, f
     return np.asarray(om)[..., None] * nv
 
 
+@dataclass(frozen=True)
+class EquilibriumInputs:
+    """The contact and the set points that fix the equilibrium (12): the inputs of :func:`equilibrium`.
+
+    Parameters
+    ----------
+    n : (3,) array
+        Unit normal of the plane (into the environment).
+    x0 : (3,) array
+        A point of the undeformed plane, m.
+    k : float
+        Stiffness, N/m.
+    x_d : (3,) or (N, 3) array
+        Position set point, m (per sample, when it changes during a run).
+    f_dn : float
+        Desired normal force, N (``f_d = f_dn n``).
+    """
+
+    n: Any
+    x0: Any
+    k: float
+    x_d: Any
+    f_dn: float
+
+
 def lyapunov_values(
     B: Any,
     xdot: Any,
@@ -607,11 +634,7 @@ def lyapunov_values(
     *,
     gains: Gains,
     rho: float,
-    k: float,
-    n: Any,
-    x0: Any,
-    x_d: Any,
-    f_dn: float,
+    at: EquilibriumInputs,
 ) -> np.ndarray:
     """The Lyapunov function (29)–(30) along a trajectory.
 
@@ -630,14 +653,8 @@ def lyapunov_values(
         The controller's gains.
     rho : float
         ρ of the certificate, 1/s.
-    k : float
-        Stiffness, N/m.
-    n, x0 : (3,) arrays
-        The plane.
-    x_d : (N, 3) or (3,) array
-        Position set point, m (per sample, when it changes during the run).
-    f_dn : float
-        Desired normal force, N.
+    at : EquilibriumInputs
+        The plane (n, x0), the stiffness k and the set points (x_d, f_dn) of the run.
 
     Returns
     -------
@@ -645,7 +662,8 @@ def lyapunov_values(
         V, J.
     """
     x = np.asarray(x, dtype=float)
-    x_d = np.broadcast_to(np.asarray(x_d, dtype=float), x.shape)
+    x_d = np.broadcast_to(np.asarray(at.x_d, dtype=float), x.shape)
+    n, x0, k, f_dn = at.n, at.x0, at.k, at.f_dn
     x_inf, _ = equilibrium(n, x0, k, x_d, f_dn)
     s_n = integral_state(gains, force_integral, n=n, x0=x0, k=k, x_d=x_d, f_dn=f_dn)
     z = np.concatenate([np.asarray(xdot, dtype=float), x_inf - x, np.asarray(s_n)[..., None]], axis=-1)

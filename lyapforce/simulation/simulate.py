@@ -55,6 +55,7 @@ import numpy as np
 
 from lyapforce import tolerances as tol
 from lyapforce.analysis.closedloop import (
+    EquilibriumInputs,
     equilibrium,
     equilibrium_integral,
     lyapunov_values,
@@ -1109,8 +1110,8 @@ def _assemble(
     V = None
     if compute_lyapunov and rho is not None:
         B = _operational_inertia(robot, q, J)
-        V = lyapunov_values(B, xdot, x, integral, gains=gains, rho=rho, k=k, n=n, x0=x0,
-                            x_d=x_d, f_dn=f_dn)
+        V = lyapunov_values(B, xdot, x, integral, gains=gains, rho=rho,
+                            at=EquilibriumInputs(n, x0, k, x_d, f_dn))
 
     delta = x @ n - float(n @ x0)
     fn = f @ n
