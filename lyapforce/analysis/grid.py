@@ -153,11 +153,31 @@ class GainGrid:
         return KP, KD
 
     def gains(self, i: int, j: int) -> Gains:
-        """The gains at row ``i`` (``kd[i]``) and column ``j`` (``kp[j]``)."""
+        """The gains at row ``i`` (``kd[i]``) and column ``j`` (``kp[j]``).
+
+        Parameters
+        ----------
+        i, j : int
+            Row (k_D) and column (k_P) index.
+
+        Returns
+        -------
+        Gains
+        """
         return Gains(float(self.kp[j]), float(self.kd[i]), self.kf, self.ki)
 
     def points(self, mask: Any) -> tuple[tuple[float, float], ...]:
-        """The ``(k_P, k_D)`` where ``mask`` (of :attr:`shape`) is true, row by row."""
+        """The ``(k_P, k_D)`` where ``mask`` is true, row by row.
+
+        Parameters
+        ----------
+        mask : array_like of bool, shape :attr:`shape`
+            A verdict array on this grid.
+
+        Returns
+        -------
+        tuple of (float, float)
+        """
         rows, cols = np.nonzero(np.asarray(mask, dtype=bool).reshape(self.shape))
         return tuple((float(self.kp[j]), float(self.kd[i])) for i, j in zip(rows, cols, strict=True))
 

@@ -444,7 +444,17 @@ class RegionComparison:
 
 
 def bool_grid(a: np.ndarray) -> tuple[tuple[bool, ...], ...]:
-    """A boolean verdict array as nested tuples (rows k_D), the form region results store."""
+    """A boolean verdict array as nested tuples (rows k_D), the form region results store.
+
+    Parameters
+    ----------
+    a : (n_kd, n_kp) array_like of bool
+        A verdict array on a :class:`~lyapforce.analysis.grid.GainGrid`.
+
+    Returns
+    -------
+    tuple of tuple of bool
+    """
     return tuple(tuple(bool(v) for v in row) for row in np.asarray(a))
 
 
