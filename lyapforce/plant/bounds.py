@@ -639,6 +639,15 @@ def _bound_branch(
             bar.advance(64)
     bar.advance(n % 64)
     lam = np.linalg.eigvalsh(Bs)
+    bad = ~np.all(np.isfinite(lam), axis=1) | (lam[:, 0] <= 0.0)
+    if np.any(bad):  # the robot model check samples joint space; this is the box itself
+        p = int(np.flatnonzero(bad)[0])
+        x, q = pts[p], Q[p]
+        raise RobotModelError(
+            f"{ev.robot.name}: the inertia matrix B(x) is not positive definite at x = ({x[0]:.4g}, {x[1]:.4g}, "
+            f"{x[2]:.4g}) m (q = ({q[0]:.4g}, {q[1]:.4g}, {q[2]:.4g}), branch {ev.branch}; smallest eigenvalue "
+            f"{lam[p, 0]:.4g} kg); an arm's kinetic energy is positive: check the masses and inertias of its links "
+            "(see 'robot model check' in the docs' robot page).")
     phis, dirs = phi_unit(Ds)
     lam_min_v, lam_max_v = lam[:, 0], lam[:, -1]
     best: dict[str, tuple[float, np.ndarray, np.ndarray, np.ndarray | None]] = {}

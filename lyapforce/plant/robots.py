@@ -687,6 +687,182 @@ class Robot(ABC):
 
 
 # --------------------------------------------------------------------------- Pinocchio models
+# --------------------------------------------------------------------------- model check
+#: Relative tolerance of the robot model check: an inertia's symmetry, its positive
+#: definiteness and the triangle inequality of its principal moments are tested to this
+#: fraction of its trace (rounding in a URDF's printed decimals stays well inside it).
+_INERTIA_RTOL = 1e-9
+#: Number of configurations (besides the reference pose) at which the model check tests
+#: that B_Q(q), hence B(x) = J^{-T} B_Q J^{-1} wherever J is regular, is positive definite.
+MODEL_CHECK_SAMPLES = 64
+_FIX_INERTIA = ("give the link's mass (kg) as a finite number > 0 and its inertia (kg m²) as a "
+                "symmetric positive definite tensor whose principal moments satisfy the triangle "
+                "inequality (each at most the sum of the other two); see 'robot model check' in the "
+                "docs' robot page")
+
+
+def inertia_problem(mass: float, inertia: np.ndarray, *, strict: bool = True) -> str | None:
+    """What makes ``(mass, inertia)`` physically impossible, or None when it is a body.
+
+    Parameters
+    ----------
+    mass : float
+        Mass, kg.
+    inertia : (3, 3) array
+        Rotational inertia about the centre of mass, kg m².
+    strict : bool
+        True (a URDF's links): as under Returns. False (the bodies of a built Pinocchio
+        model, which include the built-ins' published tables): mass 0 with a symmetric
+        positive semi-definite inertia is accepted (the convention of giving a body that
+        only turns about its joint axis its moment about that axis alone: the Puma 560's
+        link 1) and the triangle inequality is not tested (the Puma 560's published link 3
+        inertia, 0.066, 0.086, 0.0125 kg m², violates it by 0.0075 kg m²).
+
+    Returns
+    -------
+    str or None
+        None for a massless placeholder (mass 0 and inertia 0, as URDFs give for frames)
+        and for a real body: mass finite and > 0, inertia finite, symmetric, positive
+        definite, its principal moments ``a ≤ b ≤ c`` with ``a + b ≥ c`` (all to
+        :data:`_INERTIA_RTOL` of the trace); otherwise one phrase saying what is wrong.
+    """
+    I = np.asarray(inertia, dtype=float)
+    if not math.isfinite(mass):
+        return f"mass {mass!r} is not a finite number"
+    if not np.all(np.isfinite(I)):
+        return "inertia has a non-finite entry"
+    if mass < 0:
+        return f"mass {mass:g} kg is negative"
+    scale = float(np.sum(np.abs(I)))
+    if mass == 0 and scale == 0:
+        return None
+    tol_abs = _INERTIA_RTOL * max(scale, np.finfo(float).tiny)
+    if np.max(np.abs(I - I.T)) > tol_abs:
+        return "inertia is not symmetric"
+    ev = np.linalg.eigvalsh(0.5 * (I + I.T))
+    if mass == 0:
+        if not strict and ev[0] >= -tol_abs:
+            return None
+        return "mass is 0 kg but the inertia is not zero"
+    if ev[0] <= tol_abs:
+        return f"inertia is not positive definite (principal moments {ev[0]:.4g}, {ev[1]:.4g}, {ev[2]:.4g} kg m²)"
+    if strict and ev[0] + ev[1] < ev[2] - tol_abs:
+        return (f"inertia violates the triangle inequality (principal moments {ev[0]:.4g} + {ev[1]:.4g} "
+                f"< {ev[2]:.4g} kg m²)")
+    return None
+
+
+def _urdf_number(text: str | None) -> float | None:
+    """A URDF attribute's number (``float`` of the stripped text; never ``eval``), or None."""
+    if text is None:
+        return None
+    try:
+        return float(text.strip())
+    except ValueError:
+        return None
+
+
+def check_urdf_model(path: Path, active: Sequence[str] | None, *, name: str) -> None:
+    """The robot model check of a URDF's own text (docs: 'robot model check').
+
+    The file is read with :mod:`xml.etree.ElementTree` (no entity expansion beyond what
+    expat allows, nothing evaluated). Every ``<link>``'s ``<inertial>`` must give a finite
+    ``<mass value>`` and six finite ``<inertia>`` numbers and pass :func:`inertia_problem`
+    (the URDF parser drops an inertial element it cannot read and the model would be
+    missing that link's mass: that is refused too). No joint among ``active`` (the three
+    joints left after locking) may carry ``<mimic>`` or be mimicked by another joint
+    (``active = None``: the inertial elements only).
+
+    Raises
+    ------
+    RobotModelError
+        Naming the link or joint and what to change.
+    """
+    import xml.etree.ElementTree as ET
+
+    where = f"{name}: URDF {str(path)!r}"
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError, ValueError) as exc:
+        raise RobotModelError(f"{where} cannot be read as XML ({exc}); give a well-formed URDF file.") from None
+    for link in root.iter("link"):
+        lname = link.get("name", "?")
+        for inertial in link.findall("inertial"):
+            mass_el = inertial.find("mass")
+            mass = _urdf_number(None if mass_el is None else mass_el.get("value"))
+            if mass is None or not math.isfinite(mass):
+                got = "missing" if mass_el is None or mass_el.get("value") is None else repr(mass_el.get("value"))
+                raise RobotModelError(
+                    f"{where}: link {lname!r} has an unreadable <mass value> ({got}; the URDF parser drops such "
+                    f"an inertial element, which would leave the link without mass); {_FIX_INERTIA}.")
+            inertia_el = inertial.find("inertia")
+            vals = {}
+            for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
+                raw = None if inertia_el is None else inertia_el.get(k)
+                v = _urdf_number(raw)
+                if v is None or not math.isfinite(v):
+                    got = "missing" if raw is None else repr(raw)
+                    raise RobotModelError(
+                        f"{where}: link {lname!r} has an unreadable <inertia {k}> ({got}; the URDF parser drops "
+                        f"such an inertial element, which would leave the link without mass); {_FIX_INERTIA}.")
+                vals[k] = v
+            origin = inertial.find("origin")
+            for attr in ("xyz", "rpy"):
+                raw = None if origin is None else origin.get(attr)
+                if raw is not None:
+                    nums = [_urdf_number(t) for t in raw.split()]
+                    if len(nums) != 3 or any(v is None or not math.isfinite(v) for v in nums):
+                        raise RobotModelError(
+                            f"{where}: link {lname!r} has an unreadable <inertial><origin {attr}={raw!r}>; give "
+                            "three finite numbers.")
+            I = np.array([[vals["ixx"], vals["ixy"], vals["ixz"]],
+                          [vals["ixy"], vals["iyy"], vals["iyz"]],
+                          [vals["ixz"], vals["iyz"], vals["izz"]]])
+            why = inertia_problem(mass, I)
+            if why is not None:
+                raise RobotModelError(f"{where}: link {lname!r}: {why}; {_FIX_INERTIA}.")
+    if active is None:
+        return
+    act = set(active)
+    for joint in root.iter("joint"):
+        jname = joint.get("name", "?")
+        mimic = joint.find("mimic")
+        if mimic is None:
+            continue
+        leader = mimic.get("joint", "?")
+        if jname in act or leader in act:
+            moving = jname if jname in act else leader
+            raise RobotModelError(
+                f"{where}: joint {jname!r} mimics joint {leader!r} and {moving!r} is one of the three active "
+                "joints; lyapforce models independent joints only: lock both joints (robot.lock) or remove the "
+                "<mimic> element and give the arm three independent joints (see 'robot model check' in the docs' robot page).")
+
+
+def check_pinocchio_model(model, *, name: str) -> None:  # noqa: ANN001 - pinocchio.Model
+    """The robot model check of the bodies of a (reduced) Pinocchio model.
+
+    The body that each joint carries (links rigidly attached to it merged in) must pass
+    :func:`inertia_problem` with ``strict=False`` (a URDF's links are checked strictly by
+    :func:`check_urdf_model`), and every armature entry must be finite and >= 0.
+
+    Raises
+    ------
+    RobotModelError
+        Naming the joint whose body is impossible.
+    """
+    for j in range(1, model.njoints):
+        Y = model.inertias[j]
+        why = inertia_problem(float(Y.mass), np.array(Y.inertia, dtype=float), strict=False)
+        if why is None and not np.all(np.isfinite(np.asarray(Y.lever, dtype=float))):
+            why = "centre of mass is not finite"
+        if why is not None:
+            raise RobotModelError(f"{name}: the body carried by joint {model.names[j]!r}: {why}; {_FIX_INERTIA}.")
+    arm = np.asarray(model.armature, dtype=float)
+    if arm.size and (not np.all(np.isfinite(arm)) or np.any(arm < 0)):
+        raise RobotModelError(f"{name}: a joint armature (rotor inertia) is negative or not finite: "
+                              f"{arm.tolist()}; give finite values >= 0.")
+
+
 def _pin():  # noqa: ANN202 - module
     import pinocchio as pin
 
@@ -744,6 +920,7 @@ class PinocchioRobot(Robot):
             raise RobotModelError(
                 f"{name}: unknown frame {frame!r}; valid frames are: {', '.join(frames)}."
             )
+        check_pinocchio_model(model, name=name)
         self.model = model
         self.data = model.createData()
         self.frame_id = int(model.getFrameId(frame))
@@ -769,6 +946,35 @@ class PinocchioRobot(Robot):
         self._seeds = {k: [np.asarray(s, dtype=float) for s in v] for k, v in (seeds or {}).items()}
         self._lwa = pin.LOCAL_WORLD_ALIGNED
         self._pin = pin
+        self._check_mass_matrix()
+
+    def _check_mass_matrix(self) -> None:
+        """Refuse the model where ``B_Q(q)`` is not positive definite (Cholesky), at the
+        reference pose and :data:`MODEL_CHECK_SAMPLES` configurations spread over the joint
+        ranges (a fixed seed: the same points every time; ±π for an unlimited joint).
+        Where ``J`` is regular, ``B(x) = J^{-T} B_Q J^{-1}`` is positive definite exactly
+        when ``B_Q`` is; the message names the configuration and its point ``x``."""
+        lo = np.where(np.isfinite(self.q_lower), self.q_lower, -math.pi)
+        hi = np.where(np.isfinite(self.q_upper), self.q_upper, math.pi)
+        rng = np.random.default_rng(20250325)
+        qs = [np.asarray(self.reference_q, dtype=float)]
+        qs += list(lo + (hi - lo) * rng.random((MODEL_CHECK_SAMPLES, 3)))
+        for q in qs:
+            M = self.mass_matrix(q)
+            ok = bool(np.all(np.isfinite(M)))
+            if ok:
+                try:
+                    np.linalg.cholesky(M)
+                except np.linalg.LinAlgError:
+                    ok = False
+            if not ok:
+                x = self.fk(q)
+                lam = np.linalg.eigvalsh(M)[0] if np.all(np.isfinite(M)) else float("nan")
+                raise RobotModelError(
+                    f"{self.name}: the inertia matrix B(x) is not positive definite at q = "
+                    f"({q[0]:.4g}, {q[1]:.4g}, {q[2]:.4g}) (x = ({x[0]:.4g}, {x[1]:.4g}, {x[2]:.4g}) m; smallest "
+                    f"eigenvalue of B_Q {lam:.4g}); an arm's kinetic energy is positive: check the masses and "
+                    "inertias of its links (see 'robot model check' in the docs' robot page).")
 
     def fingerprint(self) -> str:
         """SHA-256 of the whole serialised Pinocchio model (joints, placements, inertias, limits,
@@ -924,7 +1130,7 @@ def _parser_output() -> Iterator[list[str]]:
             said.append(text)
 
 
-def _build_urdf_model(path: Path):  # noqa: ANN202 - pinocchio.Model
+def _build_urdf_model(path: Path, name: str | None = None):  # noqa: ANN202 - pinocchio.Model
     pin = _pin()
     why = not_a_file(path)
     if why is not None:
@@ -938,6 +1144,8 @@ def _build_urdf_model(path: Path):  # noqa: ANN202 - pinocchio.Model
     told = said[0] if said else ""
     if model is None:
         raise RobotModelError(error + (f" (the URDF parser said: {told})." if told else "."))
+    # Before the parser's warning: an inertial element it dropped is an error, not a warning.
+    check_urdf_model(path, None, name=name or path.stem)
     if told:  # a model was built, but the parser had something to say: one warning line
         warnings.warn(f"the URDF parser said about {str(path)!r}: {told}", RuntimeWarning, stacklevel=2)
     return model
@@ -1015,7 +1223,7 @@ def load_urdf(
     """
     p = Path(path)
     nm = name or p.stem
-    model = _build_urdf_model(p)
+    model = _build_urdf_model(p, nm)
     if model.nv < 3:  # nothing to lock could leave three joints: the file is not an arm's
         joints = [model.names[i] for i in range(1, model.njoints)]
         listed = f" ({', '.join(joints)})" if joints else ""
@@ -1024,6 +1232,7 @@ def load_urdf(
     if lock_values and len(lock_values) != len(lock):
         raise RobotModelError(f"{nm}: {len(lock_values)} lock values for {len(lock)} locked joints.")
     reduced = _reduce(model, lock, lock_values, name=nm)
+    check_urdf_model(p, [reduced.names[i] for i in range(1, reduced.njoints)], name=nm)
     return PinocchioRobot(reduced, frame, name=nm, description=f"URDF {p.name}, locked {list(lock)}")
 
 
@@ -1061,8 +1270,9 @@ def ur5(frame: str = "tool0", lock_values: Sequence[float] = (0.0, 0.0, 0.0)) ->
         Angles of ``wrist_1_joint``, ``wrist_2_joint``, ``wrist_3_joint``, rad.
     """
     path = example_robot_data_dir() / "ur_description" / "urdf" / "ur5_robot.urdf"
-    model = _build_urdf_model(path)
+    model = _build_urdf_model(path, "ur5")
     reduced = _reduce(model, UR5_LOCK, lock_values, name="ur5")
+    check_urdf_model(path, [reduced.names[i] for i in range(1, reduced.njoints)], name="ur5")
     seeds = {
         "left_up": [np.array([-0.5, -1.24, 2.02])],
         "left_down": [np.array([-0.5, 0.9, -2.49])],
@@ -1098,8 +1308,9 @@ def panda(frame: str = "panda_hand_tcp") -> PinocchioRobot:
         Operational frame (default ``panda_hand_tcp``).
     """
     path = example_robot_data_dir() / "panda_description" / "urdf" / "panda.urdf"
-    model = _build_urdf_model(path)
+    model = _build_urdf_model(path, "panda")
     reduced = _reduce(model, tuple(PANDA_LOCK), tuple(PANDA_LOCK.values()), name="panda")
+    check_urdf_model(path, [reduced.names[i] for i in range(1, reduced.njoints)], name="panda")
     seeds = {"front_up": [np.array([0.0, 0.3, -2.4]), np.array([0.0, 0.0, -1.8])]}
     return PinocchioRobot(
         reduced,
