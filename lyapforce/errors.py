@@ -134,13 +134,17 @@ class ProofError(LyapforceError):
         self.partial = partial
         if partial is not None:
             names = (("lambda_min", "λ_m"), ("lambda_max", "λ_M"), ("phi", "Φ"), ("sigma_min_J", "σ_min(J)"))
-            gaps = ", ".join(f"{sym} {100 * getattr(partial, 'gap_' + k):.3g} %" for k, sym in names)
+            # A partial λ_m that is not > 0 bounds nothing (an inertia is positive anyway).
+            bounded = partial.lambda_min > 0
+            gaps = ", ".join(f"{sym} {100 * getattr(partial, 'gap_' + k):.3g} %" for k, sym in names
+                             if bounded or k != "lambda_min")
             # J of the point model (q = x) is dimensionless; of an arm, m/rad.
             unit = "" if getattr(partial, "robot", "") == "point" else " m/rad"
+            lam = f"λ_m ≥ {partial.lambda_min:.6g} kg" if bounded else "λ_m not yet bounded away from 0"
             message = (
                 f"{message} Best proven so far on branch {getattr(partial, 'branch', '?')} over "
                 f"{partial.boxes} boxes: "
-                f"λ_m ≥ {partial.lambda_min:.6g} kg, λ_M ≤ {partial.lambda_max:.6g} kg, "
+                f"{lam}, λ_M ≤ {partial.lambda_max:.6g} kg, "
                 f"Φ ≤ {partial.phi:.6g} kg, σ_min(J) ≥ {partial.sigma_min_J:.4g}{unit} "
                 f"(gaps to the sampled values: {gaps})."
             )

@@ -436,7 +436,10 @@ def test_worst_branch_dominates_every_branch(arms):
         assert p.worst_boxes[key] == by[p.extreme_branches[key]].worst_boxes[key]
     note = p.notes[0]
     assert "λ_m from" in note and "σ_min(J) from" in note and "lambda_min" not in note
-    assert "every branch that reaches the whole box" in note
+    # the note says how the branches were chosen (issue 25), not that they are all
+    assert "the branches the inverse kinematics finds at the box centre" in note
+    assert "no proof says that these are all the branches reaching it" in note
+    assert "every branch that reaches the whole box" not in note
     doc = p.document()
     assert [e["name"] for e in doc["branches"]] == [b.branch for b in p.branches]
     assert [e["attained_lambda_min"] for e in doc["branches"]] == [b.attained_lambda_min for b in p.branches]

@@ -169,10 +169,10 @@ def bounds_command(
     # Defaults: lyapforce.plant.proof's (not imported here, so that --help stays light; a test
     # checks that these texts quote them).
     tol: float | None = typer.Option(
-        None, "--tol", help="--proof: relative gap target between the proven and sampled λ_m, λ_M and Φ (> 0; default 0.05); σ_min(J) is proved positive and reported."
+        None, "--tol", help="--proof: relative gap target between the proven and sampled λ_m, λ_M and Φ (in (0, 1); default 0.05); σ_min(J) is proved positive and reported."
     ),
     time_limit: float | None = typer.Option(
-        None, "--time-limit", help="--proof: budget in seconds, the sampled estimate included (> 0; default 120)."
+        None, "--time-limit", help="--proof: budget in seconds, the sampled estimate included (> 0, at most 864000 = ten days; default 120)."
     ),
     max_boxes: int | None = typer.Option(
         None, "--max-boxes", help="--proof: budget in boxes evaluated (>= 1; default 20000)."
@@ -317,9 +317,14 @@ def _prove(
     from lyapforce.plant.proof import (  # only when proving
         DEFAULT_MAX_BOXES,
         DEFAULT_TIME_LIMIT,
+        check_budget,
         proven_bounds,
     )
 
+    try:  # before any work (and before the line announcing it)
+        check_budget(**budget)  # type: ignore[arg-type]
+    except SpecError as exc:
+        fail(f"--{exc.field.replace('_', '-')}: {exc.message}")
     if not (quiet or as_json):
         typer.echo(
             f"proving bounds for {model.name} over the box (budget {budget.get('time_limit', DEFAULT_TIME_LIMIT):g} s, "

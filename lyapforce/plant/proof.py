@@ -103,7 +103,11 @@ refused as touching (or nearing) a singularity, as the sampled search refuses it
 
 Scope. The bounds hold for the arm on the named branch over the box; the theorem's
 ``‖e‖ ≤ e_max`` must stay inside the box for them to apply along the motion, which
-:func:`proven_bounds` checks when given the equilibrium ``x_inf``.
+:func:`proven_bounds` checks when given the equilibrium ``x_inf``. For ``branch="worst"``
+the set of branches is *chosen*, not proved complete: the branches the inverse kinematics
+finds at the box centre, less those the sampled estimate finds without a solution at a
+sampled point of the box. Each branch kept is proved to cover the box as above; a branch
+that the IK misses at the centre is not bounded (the result's note says so).
 """
 
 from __future__ import annotations
@@ -161,6 +165,8 @@ DEFAULT_TOL = 0.05
 DEFAULT_MAX_BOXES = 20000
 #: Default budget: wall-clock seconds.
 DEFAULT_TIME_LIMIT = 120.0
+#: Longest budget a proof accepts, s (ten days): a longer (or infinite) one is refused.
+MAX_TIME_LIMIT = 864000.0
 
 _PHI_CELLS = 80  # sphere cells evaluated at most per box for the fine Φ bound
 _MIN_WIDTH_RTOL = 1e-6  # boxes are not split below this fraction of the initial box's largest edge
@@ -256,6 +262,19 @@ class ProvenBounds:
     branches: tuple[ProvenBounds, ...] = ()
     notes: tuple[str, ...] = ()
 
+    def __post_init__(self) -> None:
+        # The box these bounds cover was bounded by the proof: its method is "proven",
+        # whatever the workspace the caller passed said.
+        if isinstance(self.workspace, Workspace) and self.workspace.method != PROVEN:
+            object.__setattr__(self, "workspace", dataclasses.replace(self.workspace, method=str(PROVEN)))
+
+    @property
+    def lambda_min_bounded(self) -> bool:
+        """Whether λ_m is bounded away from 0 (``lambda_min > 0``). A complete proof always
+        is (``tol < 1``); a partial result of a budget that ran out may not be yet, and then
+        its ``lambda_min`` bounds nothing (an inertia is positive anyway)."""
+        return math.isfinite(self.lambda_min) and self.lambda_min > 0.0
+
     def document(self) -> dict:
         """The result as JSON-ready data (``bounds --proof --json``).
 
@@ -270,6 +289,11 @@ class ProvenBounds:
         doc = to_dict(self)
         for entry in doc["branches"]:
             entry["name"] = entry["branch"]
+        for entry, part in zip([doc, *doc["branches"]], [self, *self.branches], strict=True):
+            entry["lambda_min_bounded"] = part.lambda_min_bounded
+            if not part.lambda_min_bounded:  # a non-positive "bound" on an inertia bounds nothing
+                entry["lambda_min"] = None
+                entry["gap_lambda_min"] = None
         return doc
 
     @property
@@ -294,10 +318,15 @@ class ProvenBounds:
             return f"  {name:<12} {rel} {proven:.6g} {unit}   (sampled {s}, gap {100 * gap:.2f} %)"
 
         w = self.workspace
+        if self.lambda_min_bounded:
+            lam_row = row("λ_m", "kg", self.lambda_min, self.sampled_lambda_min, self.gap_lambda_min, ">=")
+        else:
+            s = "n/a" if self.sampled_lambda_min is None else f"{self.sampled_lambda_min:.6g}"
+            lam_row = f"  {'λ_m':<12} not yet bounded away from 0   (sampled {s})"
         lines = [
             f"proven bounds for {self.robot}, branch {self.branch} ({self.boxes} boxes, "
             f"{self.seconds:.1f} s, tolerance {100 * self.tol:g} %)",
-            row("λ_m", "kg", self.lambda_min, self.sampled_lambda_min, self.gap_lambda_min, ">="),
+            lam_row,
             row("λ_M", "kg", self.lambda_max, self.sampled_lambda_max, self.gap_lambda_max, "<="),
             row("Φ", "kg", self.phi, self.sampled_phi, self.gap_phi, "<="),
             # J of a joint-space search is in m/rad; of the point model (q = x), dimensionless.
@@ -389,20 +418,31 @@ def _eig_bounds(A: arb_mat) -> tuple[float, float]:
     return down(lo), up(hi)
 
 
+def _scale_ratio(si: float, sj: float) -> arb:
+    """``si / sj`` as a ball that contains the exact quotient of the two floats (outward rounding,
+    as everywhere in the proof: a float quotient could round the disc's radius down)."""
+    return arb(si) / arb(sj)
+
+
+#: The scalings α of :func:`_gershgorin`, each with the balls of ``α / 1`` and ``1 / α``.
+_GERSHGORIN_SCALES = {a: (_scale_ratio(a, 1.0), _scale_ratio(1.0, a)) for a in (1.0, 0.3, 0.1, 0.03, 0.01, 0.003)}
+
+
 def _gershgorin(T: arb_mat, k: int, lower: bool) -> float:
     """Gershgorin bound on the eigenvalues of every (real-spectrum) matrix in the ball ``T``,
     after the similarity ``diag(α e_k + (1 − e_k)) T diag(...)⁻¹`` (best of a few α): a
     lower bound of λ_min if ``lower`` else an upper bound of λ_max."""
     n = T.nrows()
     best = -math.inf if lower else math.inf
-    for alpha in (1.0, 0.3, 0.1, 0.03, 0.01, 0.003):
-        s = [alpha if i == k else 1.0 for i in range(n)]
+    for alpha, (ratio_k, ratio_other) in _GERSHGORIN_SCALES.items():
         val = math.inf if lower else -math.inf
         for i in range(n):
             r = arb(0)
             for j in range(n):
                 if j != i:
-                    r += abs(T[i, j]) * (s[i] / s[j])
+                    # s_i / s_j with s = α e_k + (1 − e_k): α (i = k), 1/α (j = k), else 1
+                    a = abs(T[i, j])
+                    r += a * ratio_k if i == k else (a * ratio_other if j == k else a)
             if lower:
                 val = min(val, down(T[i, i] - r.upper()))
             else:
@@ -1096,7 +1136,39 @@ def _check_tol(tol: float) -> float:
     t = float(tol)
     if not math.isfinite(t) or t <= 0.0:
         raise SpecError("tol", f"the relative gap target must be a number > 0 (e.g. 0.05), got {tol!r}.")
+    if t >= 1.0:
+        # λ_m ≥ attained·(1 − tol) ≤ 0 would stop the search on a bound that says nothing.
+        raise SpecError("tol", f"a relative gap target of {t:g} (100 % or more) lets λ_m be proved only "
+                               "≥ 0 or below, which bounds nothing; give a number in (0, 1), e.g. 0.05.")
     return t
+
+
+def check_budget(tol: float = DEFAULT_TOL, time_limit: float = DEFAULT_TIME_LIMIT,
+                 max_boxes: int = DEFAULT_MAX_BOXES) -> None:
+    """Refuse a proof budget that cannot mean anything, before any work.
+
+    Parameters
+    ----------
+    tol : float
+        In (0, 1).
+    time_limit : float
+        Seconds, finite, in (0, :data:`MAX_TIME_LIMIT`].
+    max_boxes : int
+        >= 1.
+
+    Raises
+    ------
+    SpecError
+        Field ``tol``, ``time_limit`` or ``max_boxes``.
+    """
+    _check_tol(tol)
+    if isinstance(max_boxes, bool) or not isinstance(max_boxes, (int, np.integer)) or max_boxes < 1:
+        raise SpecError("max_boxes", f"must be an integer >= 1, got {max_boxes!r}.")
+    if isinstance(time_limit, bool) or not isinstance(time_limit, (int, float, np.floating)) or not time_limit > 0:
+        raise SpecError("time_limit", f"must be a number of seconds > 0, got {time_limit!r}.")
+    if not math.isfinite(time_limit) or time_limit > MAX_TIME_LIMIT:
+        raise SpecError("time_limit", f"{time_limit!r} s is not a budget: give a finite number of seconds "
+                                      f"up to {MAX_TIME_LIMIT:g} (ten days), e.g. 120.")
 
 
 def proven_bounds(
@@ -1125,10 +1197,10 @@ def proven_bounds(
         The box in the base frame, m.
     branch : str, optional
         IK branch, as :meth:`lyapforce.plant.robots.Robot.ik` names it (default
-        ``workspace.branch``). ``"worst"`` proves every branch that reaches the whole box,
-        as :func:`lyapforce.plant.bounds.compute_bounds` defines it (found by the IK at the box
-        centre; a branch the sampled estimate finds out of reach at a point of the box is left
-        out, and said so), each proved to reach every point of it, and returns the worst case
+        ``workspace.branch``). ``"worst"`` proves the branches the IK finds at the box centre,
+        less those the sampled estimate finds out of reach at a sampled point of the box (left
+        out, and said so) — a chosen set, not one proved complete (module docstring, Scope) —
+        each proved to reach every point of it, and returns the worst case
         (smallest λ_m and σ_min(J), largest λ_M and Φ), with the per-branch results (each with
         its own attained values and gaps) in ``branches``.
     e_max : float, optional
@@ -1168,7 +1240,8 @@ def proven_bounds(
     Raises
     ------
     SpecError
-        ``tol <= 0``, a bad budget, or an error ball that leaves the box.
+        ``tol`` outside (0, 1), a bad budget (:func:`check_budget`), or an error ball that
+        leaves the box.
     ProofCoverageError
         Part of the box is unreachable on the branch, or its image in joint space could
         not be enclosed (near a joint limit or another branch).
@@ -1178,11 +1251,8 @@ def proven_bounds(
         A budget ran out first; ``.partial`` holds the (valid) bounds proved so far.
     """
     t0 = time.perf_counter()
+    check_budget(tol, time_limit, max_boxes)
     tol = _check_tol(tol)
-    if isinstance(max_boxes, bool) or not isinstance(max_boxes, (int, np.integer)) or max_boxes < 1:
-        raise SpecError("max_boxes", f"must be an integer >= 1, got {max_boxes!r}.")
-    if isinstance(time_limit, bool) or not isinstance(time_limit, (int, float)) or not time_limit > 0:
-        raise SpecError("time_limit", f"must be a number of seconds > 0, got {time_limit!r}.")
     if not isinstance(workspace, Workspace):
         raise SpecError("workspace", f"expected a Workspace, got {type(workspace).__name__}.")
     br = workspace.branch if branch is None else str(branch)
@@ -1458,7 +1528,15 @@ def _worst_over_branches(
     run_sampled: bool,
     workers: int | None = None,
 ) -> ProvenBounds:
-    """``branch="worst"``: prove each branch reachable at the box centre, keep the worst case."""
+    """``branch="worst"``: prove each branch reachable at the box centre, keep the worst case.
+
+    Which branches: those :meth:`~lyapforce.plant.robots.Robot.ik_solutions` finds at the box
+    centre, less those the sampled estimate (:func:`_worst_attained`) found without a
+    solution at a sampled point of the box. That choice is not proved to be complete: each
+    branch kept is proved to cover the whole box (the covering argument of the module
+    docstring), but a branch the IK does not find at the centre is not bounded. The result's
+    note says so.
+    """
     centre = 0.5 * (np.asarray(ws.lower, dtype=float) + np.asarray(ws.upper, dtype=float))
     names = _branches_at(robot, centre)
     if not names:
@@ -1471,7 +1549,7 @@ def _worst_over_branches(
         # The worst case needs every branch: bounds of the branches done so far do not bound
         # it, so no partial result is attached (the message lists them, by branch).
         done = "; ".join(
-            f"{p.branch}: λ_m ≥ {p.lambda_min:.6g} kg, λ_M ≤ {p.lambda_max:.6g} kg, Φ ≤ {p.phi:.6g} kg"
+            f"{p.branch}: {_lam_min_text(p, '.6g')}, λ_M ≤ {p.lambda_max:.6g} kg, Φ ≤ {p.phi:.6g} kg"
             for p in parts
         ) or "none"
         return ProofBudgetError(
@@ -1480,8 +1558,8 @@ def _worst_over_branches(
         )
 
     floor, unreachable = _worst_attained(robot, ws, em) if run_sampled else (None, ())
-    # The same worst case as the sampled estimate's: every branch that reaches the whole box
-    # (a branch with a sampled point out of reach is left out, and said so).
+    # The same branches as the sampled estimate's worst case: those found at the centre, less
+    # those with a sampled point out of reach (left out, and said so). Chosen, not proved all.
     missed = [b for b in names if b in unreachable]
     names = [b for b in names if b not in unreachable]
     if not names:
@@ -1511,7 +1589,7 @@ def _worst_over_branches(
             partials = [p for _, _, p in budget_out]
             best = "; ".join(
                 f"{b}: " + ("no proven bounds yet" if p is None else
-                            f"λ_m ≥ {p.lambda_min:.4g} kg, λ_M ≤ {p.lambda_max:.4g} kg, Φ ≤ {p.phi:.4g} kg "
+                            f"{_lam_min_text(p, '.4g')}, λ_M ≤ {p.lambda_max:.4g} kg, Φ ≤ {p.phi:.4g} kg "
                             f"over {p.boxes} boxes")
                 for b, _, p in budget_out
             )
@@ -1540,6 +1618,14 @@ def _worst_over_branches(
                 )
             )
         except ProofBudgetError as exc:
+            if exc.partial is not None and len(parts) == len(names) - 1:
+                # The last branch (or the only one): with the branches proved before it, its best
+                # proven bounds so far bound the worst case — reported as partial, as the forked
+                # path does. (A branch not started leaves no bound, so none is attached then.)
+                err = not_proved(f"the budget ran out on branch {b} before every bound was within "
+                                 f"{100 * tol:g} % of the attained value.")
+                raise ProofBudgetError(str(err), partial=_worst_case([*parts, exc.partial], names, ws, t0,
+                                                                      missed)) from None
             raise not_proved(f"branch {b}: {exc}") from None
 
     return _worst_case(parts, names, ws, t0, missed)
@@ -1624,10 +1710,12 @@ def _worst_case(
         face_pieces=sum(p.face_pieces for p in parts),
         branches=tuple(parts),
         notes=(
-            f"worst case over the branches {', '.join(names)}, every branch that reaches the whole "
-            "box (found by the inverse kinematics at the box centre, each proved to reach every "
-            f"point of the box): λ_m from {pm.branch}, λ_M from {pM.branch}, Φ from {pp.branch}, "
-            f"σ_min(J) from {ps.branch}",
+            f"worst case over the branches {', '.join(names)}: the branches the inverse kinematics "
+            "finds at the box centre, less those the sampled estimate found not to reach a sampled "
+            "point of the box; each branch kept is proved to reach every point of the box, but no "
+            "proof says that these are all the branches reaching it (a branch the inverse kinematics "
+            f"misses at the centre is not bounded): λ_m from {pm.branch}, λ_M from {pM.branch}, Φ "
+            f"from {pp.branch}, σ_min(J) from {ps.branch}",
             *missed_notes,
         ),
     )
@@ -1675,6 +1763,11 @@ def _prove_branches_forked(
     share = (deadline - time.perf_counter()) * workers / len(names)
     return fork_map(lambda b: _prove_branch(robot, b, ws, kw, deadline, share),
                     [(b,) for b in names], workers=workers)
+
+
+def _lam_min_text(p: ProvenBounds, spec: str) -> str:
+    """``λ_m ≥ … kg``, or that it is not yet bounded away from 0 (a partial result)."""
+    return f"λ_m ≥ {p.lambda_min:{spec}} kg" if p.lambda_min_bounded else "λ_m not yet bounded away from 0"
 
 
 def _fmt(v: np.ndarray | Sequence[float]) -> str:
