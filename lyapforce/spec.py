@@ -1148,6 +1148,24 @@ _TOP_TEXT = ("name", "description")
 MAX_FILE_BYTES = 1_000_000
 #: Deepest nesting of tables and lists in a problem file (a real one has 3).
 MAX_DEPTH = 8
+#: Most dot-separated parts of one key a problem file may have (a real one has at most 3:
+#: ``limits.kp.min``). Checked on the text before parsing: ``tomllib`` takes time and memory
+#: quadratic in the parts of a dotted key (a 600 kB key of 300,000 parts ran for minutes).
+MAX_KEY_PARTS = 32
+
+# The pre-scan of :func:`_check_key_parts`: comments and strings (basic, literal,
+# multi-line; whose dots are no keys'), matched in one pass (the alternatives start with
+# different characters and their repeats are disjoint: linear time), then every run of
+# dotted key parts outside them (a run starts only where no part character precedes it).
+_SCAN_MASK = re.compile(
+    r'#[^\n]*'
+    r'|"""(?:[^"\\]|\\.|"(?!""))*(?:"""\"{0,2}|\Z)'
+    r"|'''(?:[^']|'(?!''))*(?:''''{0,2}|\Z)"
+    r'|"(?:[^"\\\n]|\\.)*"?'
+    r"|'[^'\n]*'?",
+    re.DOTALL,
+)
+_SCAN_KEY_RUN = re.compile(r"(?<![A-Za-z0-9_-])(?:[A-Za-z0-9_-]+[ \t]*\.[ \t]*)+[A-Za-z0-9_-]")
 
 
 @dataclass(frozen=True)
@@ -1239,6 +1257,33 @@ def problem_fields() -> dict[str, tuple[FieldInfo, ...]]:
             )
         tables[table] = tuple(infos)
     return tables
+
+
+def _check_key_parts(text: str, where: str) -> None:
+    """Refuse a key of more than :data:`MAX_KEY_PARTS` dotted parts, before ``tomllib`` parses.
+
+    One linear pass: comments are dropped and every string (basic, literal, multi-line) is
+    replaced by one bare character, keeping its line breaks, so that a dot inside them is not
+    counted and a quoted key part counts as one part; then each run of dotted parts is found
+    once (linear time) and its dots counted. A run in a value position (a
+    number has at most one dot) is no valid TOML either.
+
+    Raises
+    ------
+    SpecError
+        ``problem``, with the line of the long key.
+    """
+    def mask(m: re.Match[str]) -> str:
+        g = m.group()
+        return "" if g[0] == "#" else "S" + "\n" * g.count("\n")
+
+    masked = _SCAN_MASK.sub(mask, text)
+    hit = next((r for r in _SCAN_KEY_RUN.finditer(masked) if r.group().count(".") >= MAX_KEY_PARTS), None)
+    if hit is not None:
+        line = masked.count("\n", 0, hit.start()) + 1
+        raise SpecError("problem", f"{where} line {line}: a dotted key of more than {MAX_KEY_PARTS} parts; a "
+                                   "problem file's keys have at most 3 (limits.kp.min): write the key "
+                                   "as its table and name.")
 
 
 def _depth(data: Any) -> int:
@@ -1413,6 +1458,7 @@ def load_problem(path: str | Path) -> Problem:
         line = raw[: exc.start].count(b"\n") + 1
         raise SpecError("problem", f"{where} is not UTF-8 text (byte {exc.start} on line {line}); "
                                    "save it as UTF-8.") from None
+    _check_key_parts(text, where)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

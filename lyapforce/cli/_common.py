@@ -29,7 +29,15 @@ from lyapforce.errors import (
 from lyapforce.runtime import interrupt as _interrupt
 from lyapforce.runtime.io import OutputError, missing_folder
 from lyapforce.runtime.numfmt import fmt, fmt_interval
-from lyapforce.spec import Gains, PlantBounds, Problem, default_problem, load_problem, to_dict
+from lyapforce.spec import (
+    Gains,
+    PlantBounds,
+    Problem,
+    default_problem,
+    load_problem,
+    positive_number,
+    to_dict,
+)
 from lyapforce.status import BoundsKind
 
 __all__ = [
@@ -509,14 +517,21 @@ class Overrides:
         Raises
         ------
         SpecError
-            When only one of them is given.
+            When only one of them is given, or one is not a number in (0, 1e15] N/m (the rule
+            of a problem file's ``environment.stiffness_min/max``), or ``--k-min > --k-max``.
         """
         if (self.k_min is None) != (self.k_max is None):
             raise SpecError(
                 "stiffness range",
                 "give both --k-min and --k-max (N/m); for a single stiffness give the same value twice.",
             )
-        return None if self.k_min is None else (float(self.k_min), float(self.k_max))  # type: ignore[arg-type]
+        if self.k_min is None:
+            return None
+        kmin = positive_number("--k-min", self.k_min, unit="N/m")
+        kmax = positive_number("--k-max", self.k_max, unit="N/m")
+        if kmin > kmax:
+            raise SpecError("--k-min", f"{kmin:g} N/m exceeds --k-max {kmax:g} N/m; give --k-min <= --k-max.")
+        return kmin, kmax
 
     def plant_bounds(self) -> PlantBounds:
         """The bounds given by the flags alone (no problem file), validated.

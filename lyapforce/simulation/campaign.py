@@ -855,7 +855,28 @@ def scheduler_address(address: str) -> tuple[str, str, int]:
     port = int(port_text)
     if not 0 < port < 65536:
         raise SpecError("--scheduler", f"port {port} is outside 1-65535; {hint}")
+    _check_host_name(host, hint)
     return f"tcp://{host}:{port}", host, port
+
+
+def _check_host_name(host: str, hint: str) -> None:
+    """Refuse a host that no resolver could look up (an empty or 64-character label, more
+    than 253 characters) before a socket call raises a UnicodeError on it."""
+    import ipaddress
+
+    try:
+        ipaddress.ip_address(host)
+        return
+    except ValueError:
+        pass
+    try:
+        encoded = host.encode("idna")
+    except (UnicodeError, ValueError):
+        raise SpecError("--scheduler", f"cannot resolve the host name {host!r}: a dot-separated part of it "
+                                       f"is empty or longer than 63 characters; {hint}") from None
+    if len(encoded.rstrip(b".")) > 253:
+        raise SpecError("--scheduler", f"cannot resolve the host name {host[:40]!r}… (longer than 253 "
+                                       f"characters); {hint}")
 
 
 def _probe_scheduler(host: str, port: int, timeout: float) -> None:
@@ -886,6 +907,9 @@ def _probe_scheduler(host: str, port: int, timeout: float) -> None:
     except OSError as exc:
         raise SimulationError(f"cannot reach the Dask scheduler at {where}: {exc.strerror or exc}. "
                               "Start it (dask scheduler) or check --scheduler.") from None
+    except (UnicodeError, ValueError) as exc:  # the resolver's own refusal of the name (idna)
+        raise SpecError("--scheduler", f"cannot resolve the host name {host!r} ({exc}); give it as "
+                                       "tcp://HOST:PORT with a valid host name or address.") from None
     (length,) = struct.unpack("<Q", head)
     if not 0 < length < 1 << 26:
         raise SimulationError(f"the service at {where} does not speak the Dask protocol. Check --scheduler.")
