@@ -434,7 +434,7 @@ def _gershgorin(T: arb_mat, k: int, lower: bool) -> float:
     lower bound of λ_min if ``lower`` else an upper bound of λ_max."""
     n = T.nrows()
     best = -math.inf if lower else math.inf
-    for alpha, (ratio_k, ratio_other) in _GERSHGORIN_SCALES.items():
+    for ratio_k, ratio_other in _GERSHGORIN_SCALES.values():
         val = math.inf if lower else -math.inf
         for i in range(n):
             r = arb(0)
