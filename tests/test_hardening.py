@@ -378,3 +378,89 @@ class TestLongDottedKeys:
 
         for p in sorted((ROOT / "examples").glob("*.toml")):
             load_problem(p)
+
+
+# ------------------------------------------------------------------ 7: the disk cache
+class TestDamagedCache:
+    ARGS = ("bounds", "--robot", "ur5", "--workspace", "0.38:0.42,-0.02:0.02,0.12:0.14", "--samples", "16", "--json")
+
+    def _run(self, tmp_path: Path) -> dict:
+        import json
+
+        r = _cli(tmp_path, *self.ARGS, timeout=120, LYAPFORCE_CACHE="on", LYAPFORCE_CACHE_DIR=str(tmp_path / "cache"))
+        assert r.returncode == 0, r.stderr
+        assert "Traceback" not in r.stderr
+        return json.loads(r.stdout)
+
+    @staticmethod
+    def _entry(tmp_path: Path) -> Path:
+        (path,) = sorted((tmp_path / "cache" / "bounds").glob("*.json"))
+        return path
+
+    @pytest.mark.parametrize("damage", ["tamper", "tamper_resealed", "nan", "huge_int", "huge_int_resealed",
+                                        "negative_phi_resealed", "fifo"])
+    def test_a_damaged_entry_is_computed_again_never_printed(self, tmp_path: Path, damage: str,
+                                                             monkeypatch: pytest.MonkeyPatch) -> None:
+        import json
+
+        from lyapforce.runtime import cache as _cache
+
+        good = self._run(tmp_path)
+        path = self._entry(tmp_path)
+        entry = json.loads(path.read_text())
+        assert entry["sha256"] == _cache.checksum(entry["value"])  # the checksum is of the content
+        original = json.loads(json.dumps(entry["value"]))
+        value = entry["value"]
+        if damage == "fifo":
+            path.unlink()
+            os.mkfifo(path)  # an open() without O_NONBLOCK would wait for a writer forever
+        else:
+            if damage.startswith("tamper"):
+                value["lambda_max"] = 1e-3  # well typed, impossible (< λ_m)
+            elif damage.startswith("negative_phi"):
+                value["phi"] = -1.0
+            elif damage.startswith("huge_int"):
+                value["lambda_max"] = 10**400
+            if damage.endswith("_resealed"):
+                entry["sha256"] = _cache.checksum(value)  # the checksum passes: the range check must not
+            text = json.dumps(entry)
+            if damage == "nan":
+                text = text.replace(json.dumps(value["lambda_max"]), "NaN", 1)
+                assert "NaN" in text
+            path.write_text(text)
+        again = self._run(tmp_path)  # (the _cli timeout fails the test if the FIFO blocked)
+        assert again == good
+        assert again["lambda_max"] > 1.0 and again["phi"] >= 0
+        assert path.is_file()  # rewritten whole (the FIFO too: replaced by a regular file)
+        monkeypatch.setenv(_cache.ENV_SWITCH, "on")
+        monkeypatch.setenv(_cache.ENV_DIR, str(tmp_path / "cache"))
+        assert _cache.load("bounds", path.stem) == original
+
+    def test_load_refuses_what_is_not_a_regular_file_without_blocking(self, tmp_path: Path,
+                                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+        from lyapforce.runtime import cache as _cache
+
+        monkeypatch.setenv(_cache.ENV_SWITCH, "on")
+        monkeypatch.setenv(_cache.ENV_DIR, str(tmp_path))
+        (tmp_path / "bounds").mkdir()
+        os.mkfifo(tmp_path / "bounds" / "k1.json")
+        (tmp_path / "bounds" / "k2.json").mkdir()
+        big = tmp_path / "bounds" / "k3.json"
+        big.write_bytes(b" " * (_cache.MAX_ENTRY_BYTES + 1))
+        for k in ("k1", "k2", "k3"):
+            assert _cache.load("bounds", k) is None
+        _cache.store("bounds", "k4", {"a": 1.5})
+        assert _cache.load("bounds", "k4") == {"a": 1.5}
+
+    def test_from_dict_turns_an_overflow_into_a_mismatch(self) -> None:
+        from lyapforce.plant.bounds import BoundsResult, compute_bounds
+        from lyapforce.plant.robots import PointRobot
+        from lyapforce.runtime import cache as _cache
+        from lyapforce.spec import Workspace, to_dict
+
+        data = to_dict(compute_bounds(PointRobot(), Workspace((0.38, -0.02, 0.12), (0.42, 0.02, 0.14)), samples=4))
+        for bad in (10**400, float("nan"), float("inf")):
+            with pytest.raises(ValueError):
+                _cache.from_dict(BoundsResult, {**data, "lambda_max": bad})
+        with pytest.raises(ValueError):
+            _cache.from_dict(BoundsResult, {**data, "samples": 10**400})

@@ -447,12 +447,27 @@ def compute_bounds(
     if key is not None:
         hit = _cache.load("bounds", key)
         if hit is not None:
-            with contextlib.suppress(ValueError):
-                return _cache.from_dict(BoundsResult, hit)
+            with contextlib.suppress(ValueError, TypeError, OverflowError, RecursionError):
+                cached = _cache.from_dict(BoundsResult, hit)
+                if _plausible(cached):  # else damaged: computed again (and the entry rewritten)
+                    return cached
     result = _compute_bounds(robot, workspace, samples, seed, refine, sf, show_progress)
     if key is not None:
         _cache.store("bounds", key, to_dict(result))
     return result
+
+
+def _plausible(result: BoundsResult) -> bool:
+    """The range check of a cached result, as for user input: ``0 < λ_m ≤ λ_M``, ``Φ ≥ 0``,
+    ``σ_min(J) ≥ 0``, on the result and each of its branches (every number is already finite:
+    :func:`lyapforce.runtime.cache.from_dict`), and a safety factor ``≥ 1``."""
+
+    def ok(lm: float | None, lM: float, ph: float, sg: float | None) -> bool:
+        return (lM > 0 and ph >= 0 and (lm is None or 0 < lm <= lM) and (sg is None or sg >= 0))
+
+    return (result.safety_factor >= 1.0 and result.samples >= 0 and result.evaluations >= 0
+            and ok(result.lambda_min, result.lambda_max, result.phi, result.sigma_min_J)
+            and all(ok(b.lambda_min, b.lambda_max, b.phi, b.sigma_min_J) for b in result.branches))
 
 
 def _cache_key(

@@ -15,9 +15,17 @@ What makes a cached answer trustworthy:
   search settings, the versions of lyapforce, numpy, scipy and Pinocchio, and the source of
   the modules that compute it. A model without a fingerprint is never cached.
 * An entry is JSON (never pickle), written atomically (:mod:`lyapforce.runtime.io`), and holds its
-  own key; on load the key must match and the result must rebuild into the exact result
-  types with every field typed as declared. Anything else (a corrupt, truncated or foreign
-  file) is a miss: the result is computed again and the entry rewritten.
+  own key and a SHA-256 checksum of its value (canonical JSON); on load the key and the
+  checksum must match and the result must rebuild into the exact result types with every
+  field typed as declared, every number finite (a NaN or an integer beyond the float range
+  is a mismatch), and then pass the caller's range check, as user input would (bounds:
+  ``0 < λ_m ≤ λ_M``, ``Φ ≥ 0``). Anything else (a corrupt, truncated, damaged or foreign
+  file) is a miss: the result is computed again and the entry rewritten, never printed.
+  The checksum finds damage; a deliberate tamper that recomputes it is out of scope (the
+  range check still refuses an impossible value).
+* Only a regular file is read, opened without blocking (``O_NONBLOCK``, then ``fstat``): a
+  FIFO, a device or a folder in place of an entry is a miss, and so is one larger than
+  :data:`MAX_ENTRY_BYTES`.
 * Errors are never cached: a search that fails is run, and fails, again.
 
 ``LYAPFORCE_CACHE_DIR`` moves the folder; ``LYAPFORCE_CACHE=off`` turns the cache off.
@@ -31,6 +39,7 @@ import dataclasses
 import enum
 import hashlib
 import json
+import math
 import os
 import types
 import typing
@@ -38,14 +47,16 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-__all__ = ["cache_dir", "cache_key", "load", "store", "from_dict", "source_digest"]
+__all__ = ["cache_dir", "cache_key", "checksum", "load", "store", "from_dict", "source_digest"]
 
 #: Environment variable naming the cache folder (default: the platform's user cache folder).
 ENV_DIR = "LYAPFORCE_CACHE_DIR"
 #: Environment variable that turns the cache off when set to ``off``, ``0`` or ``no``.
 ENV_SWITCH = "LYAPFORCE_CACHE"
-#: Layout version of an entry; bumped when the entry format changes.
-FORMAT = 1
+#: Layout version of an entry; bumped when the entry format changes (2: the checksum).
+FORMAT = 2
+#: Largest entry read, bytes (a bounds entry is a few kB).
+MAX_ENTRY_BYTES = 1_000_000
 
 _PACKAGE = Path(__file__).resolve().parents[1]  # the lyapforce package folder
 
@@ -102,6 +113,57 @@ def cache_key(parts: Mapping[str, Any]) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
+def checksum(value: Any) -> str:
+    """SHA-256 of ``value`` as canonical JSON (sorted keys, no spaces): an entry's checksum.
+
+    Parameters
+    ----------
+    value : object
+        JSON-ready value.
+
+    Returns
+    -------
+    str
+    """
+    text = json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _refuse_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a JSON number")  # NaN, Infinity: never stored
+
+
+def _read_regular(path: Path) -> bytes | None:
+    """The bytes of ``path`` if it is a regular file of at most :data:`MAX_ENTRY_BYTES`, else None.
+
+    Opened with ``O_NONBLOCK`` (a FIFO in its place does not wait for a writer) and checked
+    with ``fstat`` on the open descriptor (no race between the test and the read)."""
+    import stat
+
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError:
+        return None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode) or st.st_size > MAX_ENTRY_BYTES:
+            return None
+        chunks, left = [], MAX_ENTRY_BYTES + 1
+        while left > 0:
+            chunk = os.read(fd, min(left, 1 << 16))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            left -= len(chunk)
+        data = b"".join(chunks)
+        return None if len(data) > MAX_ENTRY_BYTES else data
+    except OSError:
+        return None
+    finally:
+        os.close(fd)
+
+
 def _path(kind: str, key: str) -> Path | None:
     root = cache_dir()
     return None if root is None else root / kind / f"{key}.json"
@@ -120,17 +182,26 @@ def load(kind: str, key: str) -> dict[str, Any] | None:
     Returns
     -------
     dict or None
+        None also for an entry that is not a regular file, is larger than
+        :data:`MAX_ENTRY_BYTES`, holds NaN or Infinity, or whose checksum does not match.
     """
     path = _path(kind, key)
     if path is None:
         return None
+    raw = _read_regular(path)
+    if raw is None:
+        return None
     try:
-        with open(path, encoding="utf-8") as fh:
-            entry = json.load(fh)
-    except (OSError, ValueError, RecursionError):
+        entry = json.loads(raw.decode("utf-8"), parse_constant=_refuse_constant)
+    except (ValueError, RecursionError):  # UnicodeDecodeError and JSONDecodeError included
         return None
     if (not isinstance(entry, dict) or entry.get("format") != FORMAT or entry.get("key") != key
-            or not isinstance(entry.get("value"), dict)):
+            or not isinstance(entry.get("value"), dict) or not isinstance(entry.get("sha256"), str)):
+        return None
+    try:
+        if checksum(entry["value"]) != entry["sha256"]:
+            return None
+    except (TypeError, ValueError, OverflowError, RecursionError):
         return None
     return entry["value"]
 
@@ -154,10 +225,19 @@ def store(kind: str, key: str, value: Mapping[str, Any]) -> None:
     from lyapforce.runtime.io import atomic_write
 
     try:
-        text = json.dumps({"format": FORMAT, "key": key, "value": value}, allow_nan=False)
+        text = json.dumps({"format": FORMAT, "key": key, "value": value, "sha256": checksum(value)},
+                          allow_nan=False)
     except (TypeError, ValueError):
         return  # not JSON-ready (a non-finite number): not cached
     with contextlib.suppress(OSError, LyapforceError):
+        import stat
+
+        # A FIFO, socket or device in place of an entry (atomic_write refuses to replace one):
+        # the cache's own file name, so it is removed, and the entry written in its place.
+        with contextlib.suppress(FileNotFoundError):
+            mode = os.lstat(path).st_mode
+            if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
+                os.unlink(path)
         atomic_write(path, text)
 
 
@@ -203,7 +283,7 @@ def _build(tp: Any, v: Any) -> Any:
                 continue
             with contextlib.suppress(_Mismatch):
                 return _build(arg, v)
-        raise _Mismatch(f"{v!r} is none of {args}")
+        raise _Mismatch(f"a {type(v).__name__} is none of {args}")
     if origin is tuple:
         args = typing.get_args(tp)
         if not isinstance(v, list):
@@ -228,10 +308,18 @@ def _build(tp: Any, v: Any) -> Any:
             raise _Mismatch(str(exc)) from None
     if tp is float:
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise _Mismatch(f"expected a number, got {v!r}")
-        return float(v)
+            raise _Mismatch(f"expected a number, got {type(v).__name__}")
+        try:
+            f = float(v)
+        except OverflowError:  # an integer beyond the float range (a damaged entry)
+            raise _Mismatch("a number beyond the float range") from None
+        if not math.isfinite(f):
+            raise _Mismatch("a non-finite number")
+        return f
     if tp in (int, str, bool):
         if type(v) is not tp:
-            raise _Mismatch(f"expected {tp.__name__}, got {v!r}")
+            raise _Mismatch(f"expected {tp.__name__}, got {type(v).__name__}")
+        if tp is int and abs(v) > 2**63:
+            raise _Mismatch("an integer beyond 64 bits")
         return v
     raise _Mismatch(f"type {tp!r} is not supported")
