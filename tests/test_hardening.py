@@ -8,10 +8,13 @@ cache, SIGTERM, and two writers of one report folder.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -464,3 +467,112 @@ class TestDamagedCache:
                 _cache.from_dict(BoundsResult, {**data, "lambda_max": bad})
         with pytest.raises(ValueError):
             _cache.from_dict(BoundsResult, {**data, "samples": 10**400})
+
+
+# ------------------------------------------------------------------ 8: SIGTERM
+def _pgid(pid: int) -> int | None:
+    try:
+        return os.getpgid(pid)
+    except (ProcessLookupError, PermissionError):
+        return None
+
+
+def _terminate(tmp_path: Path, args: list[str], wait_children: int) -> tuple[int, float, str, list[int], list[int]]:
+    """Start ``lyapforce ARGS`` in its own group, SIGTERM the process itself once its workers
+    exist (what ``kill PID`` does); (rc, s to exit, stderr, workers seen, processes left).
+
+    As the SIGINT tests of test_reliability.py, but the signal goes to the parent alone: the
+    workers, which used to be re-parented to PID 1, must be ended by it (or by the kernel
+    when it dies). What is left is looked up by process group, which re-parenting keeps."""
+    import psutil
+
+    p = subprocess.Popen([sys.executable, "-m", "lyapforce", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         start_new_session=True, env=_env(LYAPFORCE_CACHE="off"), cwd=tmp_path)
+    pg = os.getpgid(p.pid)
+    try:
+        proc = psutil.Process(p.pid)
+        t0 = time.time()
+        kids: list[int] = []
+        while time.time() - t0 < 150 and p.poll() is None:
+            kids = [k.pid for k in proc.children(recursive=True)]
+            if len(kids) >= wait_children:
+                time.sleep(2.0)  # working
+                kids = [k.pid for k in proc.children(recursive=True)]
+                break
+            time.sleep(0.2)
+        assert p.poll() is None, p.stderr.read().decode()  # type: ignore[union-attr]
+        os.kill(p.pid, signal.SIGTERM)
+        t1 = time.time()
+        _, err = p.communicate(timeout=30)
+        took = time.time() - t1
+        time.sleep(0.5)
+        left = [q.pid for q in psutil.process_iter(["pid"]) if _pgid(q.pid) == pg
+                and q.status() != psutil.STATUS_ZOMBIE]
+        return p.returncode, took, err.decode(), kids, left
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(pg, signal.SIGKILL)
+
+
+class TestSigterm:
+    @pytest.mark.slow
+    @pytest.mark.parametrize(("args", "children"), [
+        (["campaign", "--runs", "100000", "--duration", "0.01", "--quiet", *GAINS, "--workers", "2"], 2),
+        (["bounds", "--robot", "ur5", "--proof", "--quiet"], 4),  # one forked worker per branch
+        (["tune", "--report", "out", "--quiet"], 2),               # the report's figures, forked
+    ], ids=["campaign", "bounds-proof", "tune-report"])
+    def test_sigterm_exits_143_with_one_line_and_leaves_nothing(self, tmp_path: Path, args: list[str],
+                                                                children: int) -> None:
+        rc, took, err, kids, left = _terminate(tmp_path, args, children)
+        assert len(kids) >= 2, kids  # it had workers to leave behind
+        assert rc == 143, err
+        assert err == "error: terminated.\n"
+        assert took < 5.0, took
+        assert left == []
+        assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())  # no half report
+
+    @pytest.mark.slow
+    def test_workers_die_with_a_parent_killed_outright(self, tmp_path: Path) -> None:
+        # SIGKILL cannot be handled: the workers watch their parent (PR_SET_PDEATHSIG on Linux).
+        import psutil
+
+        script = ("import time\nfrom lyapforce.runtime.forkmap import fork_map\n"
+                  "fork_map(lambda s: time.sleep(s), [(60,), (60,)], workers=2)\n")
+        p = subprocess.Popen([sys.executable, "-c", script], start_new_session=True, env=_env(), cwd=tmp_path)
+        pg = os.getpgid(p.pid)
+        try:
+            proc = psutil.Process(p.pid)
+            t0 = time.time()
+            while len(proc.children()) < 2 and time.time() - t0 < 60:
+                time.sleep(0.1)
+            kids = proc.children()
+            assert len(kids) == 2
+            time.sleep(0.5)  # the workers are in their task
+            os.kill(p.pid, signal.SIGKILL)
+            p.wait(timeout=10)
+            gone, alive = psutil.wait_procs(kids, timeout=5)
+            assert alive == [], [k.pid for k in alive]
+        finally:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(pg, signal.SIGKILL)
+
+    def test_a_worker_takes_sigterm_default_and_exits_when_its_parent_is_gone(self) -> None:
+        # worker_init in a child whose "parent" pid is not its parent: it exits at once, code 1.
+        from lyapforce.runtime.forkmap import worker_init
+
+        def in_child(parent: int) -> int:
+            pid = os.fork()
+            if pid == 0:  # pragma: no cover - the child
+                try:
+                    signal.signal(signal.SIGTERM, lambda *a: None)  # as the parent's Terminated handler
+                    worker_init(parent)
+                    ok = (signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+                          and signal.getsignal(signal.SIGINT) == signal.SIG_IGN)
+                    os._exit(0 if ok else 3)
+                except BaseException:
+                    os._exit(4)
+            _, status = os.waitpid(pid, 0)
+            return os.waitstatus_to_exitcode(status)
+
+        assert in_child(os.getpid()) == 0   # its parent: SIGTERM default, SIGINT ignored
+        assert in_child(-1) == 1            # not its parent (already gone): exits at once

@@ -2,7 +2,8 @@
 
 Each command lives in its own module of this package and registers itself through a
 ``register(app)`` function; this module only assembles them and maps errors to exit
-codes (0 success, 2 usage or input error, 1 for an unexpected failure, 130 interrupted).
+codes (0 success, 2 usage or input error, 1 for an unexpected failure, 130 interrupted,
+143 stopped by SIGTERM).
 ``lyapforce --force COMMAND`` lifts the work caps of :mod:`lyapforce.runtime.limits`. A usage error
 found by the parser (an unknown option, a value that is not a number) is one line
 ``error: ...`` on stderr with exit code 2, as every other input error is.
@@ -120,8 +121,10 @@ def main() -> None:
     import sys
 
     from lyapforce.cli import _common
+    from lyapforce.runtime import interrupt as _interrupt
 
     _common.IGNORE_SIGINT_WHEN_ENDING = True
+    _interrupt.catch_sigterm()  # SIGTERM: the clean-up of a Ctrl-C, then exit 143
     try:
         try:
             app()
@@ -129,20 +132,22 @@ def main() -> None:
         except KeyboardInterrupt:  # outside a command's body
             signal.signal(signal.SIGINT, signal.SIG_IGN)
         except SystemExit as exc:
-            if exc.code != 130:
+            if exc.code not in (_common.INTERRUPTED, _common.TERMINATED):
                 raise
     except KeyboardInterrupt:  # a second Ctrl-C in the first one's handling: that was enough
         pass
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    term = _interrupt.terminated()
     if not _common.interrupt_reported:  # typer turns an interrupt outside the body into exit 130
-        sys.stderr.write("error: interrupted.\n")
+        sys.stderr.write("error: terminated.\n" if term else "error: interrupted.\n")
     _end_helpers()
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
         except (OSError, ValueError):
             pass
-    os._exit(130)
+    os._exit(_common.TERMINATED if term else _common.INTERRUPTED)
 
 
 def _end_helpers(timeout: float = 0.5) -> None:

@@ -129,12 +129,22 @@ IGNORE_SIGINT_WHEN_ENDING = False
 interrupt_reported = False
 
 
-def _ending_on_interrupt() -> None:
+#: Exit code of a command stopped by SIGTERM (128 + SIGTERM, as shells report it).
+TERMINATED = 143
+
+
+def _ending_on_interrupt() -> int:
+    """Print the one line of an interrupt (Ctrl-C) or a SIGTERM; the exit code to end with."""
     global interrupt_reported
     if IGNORE_SIGINT_WHEN_ENDING and threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if _interrupt.terminated():
+        typer.echo("error: terminated.", err=True)
+        interrupt_reported = True
+        return TERMINATED
     typer.echo("error: interrupted.", err=True)
     interrupt_reported = True
+    return INTERRUPTED
 
 
 #: The problem field each command-line flag sets, by the flag's parameter name: an error in
@@ -204,6 +214,8 @@ def guarded(fn: F) -> F:
       printed after it as one ``warning: ...`` line each; library deprecations are dropped.
     - Ctrl-C (``KeyboardInterrupt``): ``error: interrupted.``, exit 130. Commands that start
       worker processes shut them down before the interrupt reaches this point.
+    - SIGTERM (once :func:`lyapforce.runtime.interrupt.catch_sigterm` is in place, as the
+      console script does): the same clean-up, then ``error: terminated.``, exit 143.
     - A closed stdout (``| head -1``): nothing printed, exit 141.
     """
 
@@ -225,7 +237,7 @@ def guarded(fn: F) -> F:
                         # yet"): once a SIGINT was noted, whatever the command raises is the
                         # interrupt's doing.
                         if _interrupt.requested():
-                            raise KeyboardInterrupt from exc
+                            raise (_interrupt.Terminated if _interrupt.terminated() else KeyboardInterrupt) from exc
                         raise
                     # A Ctrl-C that a library swallowed (raised inside a finaliser) still ends here.
                     _interrupt.check()
@@ -233,9 +245,8 @@ def guarded(fn: F) -> F:
                     return out
             finally:
                 _print_warnings(caught)
-        except KeyboardInterrupt:
-            _ending_on_interrupt()
-            raise typer.Exit(INTERRUPTED) from None
+        except KeyboardInterrupt:  # Terminated (SIGTERM) included: exit 143
+            raise typer.Exit(_ending_on_interrupt()) from None
         except BrokenPipeError:
             _silence_stdout()
             raise typer.Exit(BROKEN_PIPE) from None
@@ -251,8 +262,7 @@ def guarded(fn: F) -> F:
         except Exception as exc:  # a Ctrl-C wrapped by a library (numba: SystemError from it)
             if not interrupted(exc):
                 raise
-            _ending_on_interrupt()
-            raise typer.Exit(INTERRUPTED) from None
+            raise typer.Exit(_ending_on_interrupt()) from None
 
     return wrapper  # type: ignore[return-value]
 

@@ -8,7 +8,12 @@ Only what a worker returns is pickled back.
 
 A worker ignores SIGINT (a Ctrl-C reaches the whole process group): the parent takes it,
 ends every worker (terminate, then kill after a grace) and raises ``KeyboardInterrupt``, so
-nothing is left behind. Warnings a worker raises are recorded there and re-issued in the
+nothing is left behind. A SIGTERM to the parent does the same (it raises
+:class:`~lyapforce.runtime.interrupt.Terminated`, a ``KeyboardInterrupt``); a worker takes
+SIGTERM's default action (it is how the parent ends it) and watches its parent
+(:func:`worker_init`): on Linux the kernel kills it when the parent dies, however it dies
+(``PR_SET_PDEATHSIG``), and everywhere a worker whose parent is already gone when it
+starts exits at once. Warnings a worker raises are recorded there and re-issued in the
 parent, in order, so the command line's warning policy sees them as if the work had run
 in-process. Without ``fork`` (Windows, macOS spawn default) or with one worker the work
 runs in this process, one item after another, with the same results.
@@ -18,11 +23,12 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
 import warnings
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
-__all__ = ["fork_map", "fork_workers", "end_pool"]
+__all__ = ["fork_map", "fork_workers", "end_pool", "worker_init"]
 
 T = TypeVar("T")
 
@@ -66,8 +72,36 @@ def fork_workers(items: int, workers: int | None = None) -> int:
     return max(1, min(int(items), int(workers)))
 
 
-def _ignore_sigint() -> None:
+#: ``prctl`` option: the signal this process gets when its parent dies (Linux).
+_PR_SET_PDEATHSIG = 1
+
+
+def worker_init(parent: int) -> None:
+    """First thing in a forked pool worker: ignore SIGINT, take SIGTERM's default, watch the parent.
+
+    The parent takes Ctrl-C and ends its workers with SIGTERM (which must therefore kill a
+    worker, whatever handler the parent had installed before forking). On Linux the worker
+    asks the kernel for SIGKILL when its parent dies (``prctl(PR_SET_PDEATHSIG)``, through
+    ``ctypes``), so a parent killed outright leaves no worker computing on; a parent that
+    died before the request (``getppid() != parent``) makes the worker exit at once.
+
+    Parameters
+    ----------
+    parent : int
+        The parent's process id, taken before the fork.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):  # pragma: no cover - no prctl: the check below remains
+            pass
+    if os.getppid() != parent:
+        os._exit(1)
 
 
 def _call(args: tuple) -> tuple[Any, list[tuple[type[Warning], str]]]:
@@ -112,7 +146,7 @@ def fork_map(fn: Callable[..., T], args: Sequence[tuple], *, workers: int | None
 
     _TASK[:] = [fn]
     pool = cf.ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("fork"),
-                                  initializer=_ignore_sigint)
+                                  initializer=worker_init, initargs=(os.getpid(),))
     try:
         futures = [pool.submit(_call, tuple(a)) for a in args]
         done = [f.result() for f in futures]

@@ -6,6 +6,12 @@ callbacks while it compiles) the exception is printed as "Exception ignored in â
 dropped, and the work goes on. While :func:`noted` is active, SIGINT also sets a flag:
 long loops call :func:`check` at their steps, and the command line's error wrapper ends
 with exit code 130 when the flag is set, even if the exception itself was swallowed.
+
+SIGTERM (``kill PID``, a job scheduler's stop) is handled the same way once the command
+line has called :func:`catch_sigterm`: it raises :class:`Terminated`, a
+``KeyboardInterrupt``, so every clean-up written for Ctrl-C (ending a pool's workers)
+runs for it too, and the command line ends with exit code 143 (128 + SIGTERM) and one
+line. A second SIGTERM while ending is ignored.
 """
 
 from __future__ import annotations
@@ -16,9 +22,34 @@ import threading
 from collections.abc import Iterator
 from typing import Any
 
-__all__ = ["noted", "requested", "check"]
+__all__ = ["noted", "requested", "check", "Terminated", "catch_sigterm", "terminated"]
 
 _SEEN = threading.Event()
+_TERM = threading.Event()
+
+
+class Terminated(KeyboardInterrupt):  # noqa: N818 - named after the signal's meaning
+    """SIGTERM arrived (see :func:`catch_sigterm`): stop, as for Ctrl-C, and exit 143."""
+
+
+def _term_handler(signum: int, frame: Any) -> None:
+    _TERM.set()
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # once: a second one cannot cut the ending short
+    raise Terminated
+
+
+def catch_sigterm() -> None:
+    """Turn SIGTERM into :class:`Terminated` in this process (main thread only; a caller that
+    installed its own handler keeps it). Forked workers must put the default back
+    (:func:`lyapforce.runtime.forkmap.worker_init` does)."""
+    if (threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGTERM) in (signal.SIG_DFL, None)):
+        signal.signal(signal.SIGTERM, _term_handler)
+
+
+def terminated() -> bool:
+    """Whether a SIGTERM arrived since :func:`catch_sigterm`."""
+    return _TERM.is_set()
 
 
 def _handler(signum: int, frame: Any) -> None:
@@ -47,11 +78,14 @@ def noted() -> Iterator[None]:
 
 
 def requested() -> bool:
-    """Whether a SIGINT arrived inside the :func:`noted` block that is running."""
-    return _SEEN.is_set()
+    """Whether a SIGINT arrived inside the :func:`noted` block that is running, or a SIGTERM."""
+    return _SEEN.is_set() or _TERM.is_set()
 
 
 def check() -> None:
-    """Raise ``KeyboardInterrupt`` if a SIGINT was noted: call it at the steps of long loops."""
+    """Raise ``KeyboardInterrupt`` if a SIGINT was noted (:class:`Terminated` for a SIGTERM):
+    call it at the steps of long loops."""
+    if _TERM.is_set():
+        raise Terminated
     if _SEEN.is_set():
         raise KeyboardInterrupt

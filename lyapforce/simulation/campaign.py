@@ -22,6 +22,7 @@ import contextlib
 import dataclasses
 import itertools
 import math
+import os
 import signal
 import threading
 import time
@@ -653,7 +654,8 @@ def _run_pool(
 
     Workers ignore SIGINT (a Ctrl-C reaches the whole process group): the interrupt is taken
     here, the pending runs are cancelled and the workers terminated, so nothing is left
-    behind. A bounded window of runs is in flight, so memory stays flat for any number of runs.
+    behind. A SIGTERM to this process does the same, and the workers watch it
+    (:func:`lyapforce.runtime.forkmap.worker_init`). A bounded window of runs is in flight, so memory stays flat for any number of runs.
     """
     import concurrent.futures as cf
     import multiprocessing as mp
@@ -665,7 +667,10 @@ def _run_pool(
 
     _fastsim.prepare(len(samples) * _steps_per_run(problem, kwargs))
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_ignore_sigint)
+    from lyapforce.runtime.forkmap import worker_init
+
+    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=worker_init,
+                                  initargs=(os.getpid(),))
     pending = iter(samples)
     window = max(4 * workers, 8)
     inflight: set[Any] = set()
@@ -687,11 +692,6 @@ def _run_pool(
         raise
     pool.shutdown(wait=True)
     return "processes", workers
-
-
-def _ignore_sigint() -> None:
-    # In a pool worker: the parent takes Ctrl-C and stops the pool (see _run_pool).
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _stop_pool(pool: Any, inflight: set[Any]) -> None:
