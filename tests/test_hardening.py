@@ -576,3 +576,142 @@ class TestSigterm:
 
         assert in_child(os.getpid()) == 0   # its parent: SIGTERM default, SIGINT ignored
         assert in_child(-1) == 1            # not its parent (already gone): exits at once
+
+
+# ------------------------------------------------------------------ 9: two writers of one report folder
+_NAMES = ("report.html", "report.pdf", "report.json")
+
+
+def _two_writers(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> dict[str, str]:
+    """Two threads write the three files of one folder, their renames forced to interleave as
+    the issue found them: both reach the rename phase together (a barrier), A's renames take
+    100 ms each and B starts renaming 50 ms after A (unlocked: B's three land between A's
+    first and second, leaving B's HTML beside A's PDF and JSON)."""
+    import threading
+
+    from lyapforce.runtime import io as _io
+
+    real_replace = os.replace
+    barrier = threading.Barrier(2, timeout=30)
+    real_locked = _io._folders_locked
+
+    def slow_replace(src, dst):  # noqa: ANN001, ANN202
+        real_replace(src, dst)
+        if threading.current_thread().name == "A":
+            time.sleep(0.1)
+
+    @contextlib.contextmanager
+    def locked_after_barrier(folders, wait=None):  # noqa: ANN001, ANN202
+        barrier.wait()  # both writers have their files on disk and are about to rename
+        if threading.current_thread().name == "B":
+            time.sleep(0.05)
+        with real_locked(folders, wait):
+            yield
+
+    monkeypatch.setattr(_io.os, "replace", slow_replace)
+    monkeypatch.setattr(_io, "_folders_locked", locked_after_barrier)
+    out = tmp_path / "out"
+    errors: list[BaseException] = []
+
+    def writer(tag: str) -> None:
+        try:
+            _io.atomic_write_many({out / n: f"{tag}:{n}" for n in _NAMES})
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=writer, args=(t,), name=t) for t in ("A", "B")]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(60)
+    assert errors == []
+    return {n: (out / n).read_text() for n in _NAMES}
+
+
+class TestOneWriterAtATime:
+    def test_two_writers_leave_one_whole_set(self, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        files = _two_writers(tmp_path, monkeypatch)
+        # B waited for A's lock and renamed last: all three are B's
+        assert files == {n: f"B:{n}" for n in _NAMES}, files
+        assert not [p.name for p in (tmp_path / "out").iterdir() if p.name not in _NAMES]  # no temporary left
+
+    def test_without_the_lock_the_same_timing_mixes_them(self, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        # The forced timing does interleave the renames: without the lock the folder is mixed
+        # (what the issue found), so the test above can fail.
+        from lyapforce.runtime import io as _io
+
+        @contextlib.contextmanager
+        def unlocked(folders, wait=None):  # noqa: ANN001, ANN202
+            yield
+
+        monkeypatch.setattr(_io, "_folders_locked", unlocked)
+        files = _two_writers(tmp_path, monkeypatch)
+        assert files == {"report.html": "B:report.html", "report.pdf": "A:report.pdf", "report.json": "A:report.json"}
+
+    def test_a_writer_that_cannot_get_the_lock_refuses_with_a_message(self, tmp_path: Path,
+                                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+        import fcntl
+
+        from lyapforce.runtime import io as _io
+        from lyapforce.runtime.io import OutputError
+
+        out = tmp_path / "out"
+        out.mkdir()
+        (out / "report.html").write_text("old")
+        monkeypatch.setattr(_io, "LOCK_WAIT", 0.2)
+        fd = os.open(out, os.O_RDONLY)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)  # another writer, renaming
+            with pytest.raises(OutputError, match=r"another process has been writing to the folder .*out' for over "
+                                                  r"0\.2 s; wait for it to finish, or choose another folder\."):
+                _io.atomic_write_many({out / "report.html": "new", out / "report.pdf": "new"})
+        finally:
+            os.close(fd)
+        assert (out / "report.html").read_text() == "old"  # untouched
+        assert sorted(p.name for p in out.iterdir()) == ["report.html"]  # no temporary left
+
+    # Two `tune --report SAME_DIR` processes, the renames forced to overlap as in the issue:
+    # each waits at a file barrier before its rename phase; A's renames take 1 s each and B
+    # starts 0.5 s after A (unlocked, B's three files would land between A's first two).
+    _FORCED = (
+        "import contextlib, os, sys, time, shutil\n"
+        "import lyapforce.runtime.io as io\n"
+        "from lyapforce.cli import main\n"
+        "TAG, BARRIER = sys.argv[1], sys.argv[2]\n"
+        "real_replace, real_locked = os.replace, io._folders_locked\n"
+        "def slow_replace(src, dst):\n"
+        "    shutil.copyfile(src, os.path.join(BARRIER, TAG + '-' + os.path.basename(dst)))\n"
+        "    real_replace(src, dst); time.sleep(1.0 if TAG == 'A' else 0.0)\n"
+        "@contextlib.contextmanager\n"
+        "def locked(folders, wait=None):\n"
+        "    open(os.path.join(BARRIER, 'ready-' + TAG), 'w').close()\n"
+        "    t0 = time.time()\n"
+        "    while len([n for n in os.listdir(BARRIER) if n.startswith('ready-')]) < 2 and time.time() - t0 < 300:\n"
+        "        time.sleep(0.05)\n"
+        "    time.sleep(0.5 if TAG == 'B' else 0.0)\n"
+        "    with real_locked(folders, wait):\n"
+        "        yield\n"
+        "io.os.replace, io._folders_locked = slow_replace, locked\n"
+        "sys.argv = ['lyapforce', 'tune', '--report', 'same', '--quiet']\n"
+        "main()\n"
+    )
+
+    @pytest.mark.slow
+    def test_two_tune_reports_into_one_folder_at_once(self, tmp_path: Path) -> None:
+        barrier = tmp_path / "barrier"
+        barrier.mkdir()
+        procs = [subprocess.Popen([sys.executable, "-c", self._FORCED, tag, str(barrier)], stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True, env=_env(LYAPFORCE_CACHE="off"), cwd=tmp_path)
+                 for tag in ("A", "B")]
+        outs = [p.communicate(timeout=600) for p in procs]
+        for p, (_, err) in zip(procs, outs, strict=True):
+            assert p.returncode == 0, err
+            assert "report written to same/report.html, same/report.pdf and same/report.json" in err
+        assert sorted(n for n in os.listdir(barrier) if n.startswith("ready-")) == ["ready-A", "ready-B"]
+        final = {n: (tmp_path / "same" / n).read_bytes() for n in _NAMES}
+        writers = set()
+        for n, data in final.items():
+            who = [t for t in ("A", "B") if (barrier / f"{t}-{n}").read_bytes() == data]
+            assert len(who) == 1, n  # the two runs' files differ (time stamps), so each file has one writer
+            writers.add(who[0])
+        assert writers == {"B"}, writers  # one run's HTML, PDF and JSON (B waited, then renamed), never a mix

@@ -6,6 +6,12 @@ temporary file in the target's own folder (so that the final rename stays on one
 system), are flushed to disk, and only then replace the target with :func:`os.replace`.
 A full disk, a file-size limit or an interrupt leaves the previous file untouched and no
 temporary file behind; the error names the path.
+
+Two writers of the same files (two ``tune --report DIR`` at once) never leave them mixed:
+the renames of one unit run while its folders are locked (``flock`` on the folders
+themselves, so no lock file is left behind), so the files end as one writer's whole set —
+the one that renamed last. A writer waits up to :data:`LOCK_WAIT` seconds for the lock
+(the other's renames take milliseconds), then refuses with a message.
 """
 
 from __future__ import annotations
@@ -21,6 +27,9 @@ __all__ = ["OutputError", "atomic_write", "atomic_write_many", "check_writable",
            "not_a_file"]
 
 from lyapforce.errors import LyapforceError
+
+#: Seconds a writer waits for the lock of a folder another writer is renaming into.
+LOCK_WAIT = 30.0
 
 
 class OutputError(LyapforceError, OSError):
@@ -221,14 +230,15 @@ def atomic_write_many(files: Mapping[str | Path, bytes | str | Callable[[Path], 
                 raise io_error(t, exc) from None
         # All contents are on disk. Keep each old target aside (a hard link, so the target itself
         # stays in place until its own atomic rename), then rename; a failed rename puts back
-        # every target already replaced.
-        for t, tmp in temps:
-            try:
-                backups.append((t, _keep_aside(t)))
-                os.replace(tmp, t)
-            except OSError as exc:
-                _restore(backups)
-                raise io_error(t, exc) from None
+        # every target already replaced. Another writer of the same folders waits meanwhile.
+        with _folders_locked(sorted({t.parent.resolve() for t, _ in temps})):
+            for t, tmp in temps:
+                try:
+                    backups.append((t, _keep_aside(t)))
+                    os.replace(tmp, t)
+                except OSError as exc:
+                    _restore(backups)
+                    raise io_error(t, exc) from None
     finally:
         for _, tmp in temps:
             with contextlib.suppress(OSError):
@@ -238,6 +248,47 @@ def atomic_write_many(files: Mapping[str | Path, bytes | str | Callable[[Path], 
                 with contextlib.suppress(OSError):
                     kept.unlink()  # restored: missing, which is fine
     return [t for t, _ in temps]
+
+
+@contextlib.contextmanager
+def _folders_locked(folders: list[Path], wait: float | None = None):  # noqa: ANN202 - a context manager
+    """Hold an exclusive ``flock`` on each folder (in sorted order: no deadlock between two
+    writers), waiting up to ``wait`` s (:data:`LOCK_WAIT`) for each. Where folders cannot be
+    locked (no ``fcntl``, a file system without ``flock``) the block runs unlocked."""
+    import time
+
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows
+        yield
+        return
+    limit = LOCK_WAIT if wait is None else wait
+    fds: list[int] = []
+    try:
+        for folder in folders:
+            try:
+                fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0) | getattr(os, "O_CLOEXEC", 0))
+            except OSError:
+                continue
+            fds.append(fd)
+            deadline = time.monotonic() + limit
+            while True:
+                try:
+                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    break
+                except BlockingIOError:
+                    if time.monotonic() > deadline:
+                        raise OutputError(
+                            f"another process has been writing to the folder {str(folder)!r} for over {limit:g} s; "
+                            "wait for it to finish, or choose another folder.") from None
+                    time.sleep(0.01)
+                except OSError:  # flock not supported here: unlocked
+                    break
+        yield
+    finally:
+        for fd in fds:
+            with contextlib.suppress(OSError):
+                os.close(fd)  # closing releases the lock
 
 
 def _keep_aside(target: Path) -> Path | None:
