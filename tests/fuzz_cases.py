@@ -486,7 +486,11 @@ def run_case(args: list[str], *, file_bytes: bytes | None = None, tmp: Path | No
         path = tmp / "fuzz.toml"
         path.write_bytes(file_bytes)
         args = [str(path) if a == "{file}" else a for a in args]
-    r = runner.invoke(app, args)
+    return judge(args, runner.invoke(app, args), path)
+
+
+def judge(args: list[str], r: Any, path: Path | None = None) -> str:
+    """The contract of :func:`run_case` on the result ``r`` of ``runner.invoke(app, args)``."""
     assert r.exception is None or isinstance(r.exception, SystemExit), (
         f"{args}: traceback {type(r.exception).__name__}: {r.exception}"
     )
@@ -526,3 +530,201 @@ def run_case(args: list[str], *, file_bytes: bytes | None = None, tmp: Path | No
 def tally() -> Counter[str]:
     """A fresh outcome counter."""
     return Counter()
+
+
+# ----------------------------------------------------------------------------- issue 25: hardening
+# Cases whose verdict is known in advance: each generator returns a :class:`Case` saying whether
+# the input must be refused (exit 2, with a message matching ``said``) or accepted; judged by
+# :func:`run_expected`, which counts an accepted bad input as a failure of the contract.
+from dataclasses import dataclass, field  # noqa: E402
+
+
+@dataclass(frozen=True)
+class Case:
+    """A CLI case with files to write first (``{dir}`` in ``args`` is their folder) and its
+    expected verdict: ``refused`` True (exit 2, one error line matching ``said``), False
+    (accepted: exit 0, 1 or 3) or None (either, judged by :func:`run_case` alone)."""
+
+    kind: str
+    args: list[str]
+    files: dict[str, bytes] = field(default_factory=dict)
+    refused: bool | None = None
+    said: str = ""
+
+
+_UR5_URDF_TEXT: list[str] = []
+
+
+def _ur5_urdf() -> str:
+    if not _UR5_URDF_TEXT:
+        from lyapforce.plant.robots import example_robot_data_dir
+
+        _UR5_URDF_TEXT.append((example_robot_data_dir() / "ur_description" / "urdf" / "ur5_robot.urdf").read_text())
+    return _UR5_URDF_TEXT[0]
+
+
+_INERTIAL = re.compile(r'(<link name="(shoulder_link|upper_arm_link|forearm_link|wrist_1_link)">'
+                       r'(?:(?!</link>)[\s\S])*?<inertial>\s*'
+                       r'<mass value=")([^"]*)("/>\s*<origin[^>]*/>\s*<inertia )([^/]*)(/>)')
+_MOVING_LINKS = ("shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link")
+_ACTIVE = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint")
+_LOCKED = ("wrist_1_joint", "wrist_2_joint", "wrist_3_joint")
+_UNREADABLE = st.sampled_from(["nan", "inf", "-inf", "NaN", "1e999", "abc", "", "0x10", "1,5"])
+
+
+def _with_inertial(text: str, link: str, mass: str | None, moments: dict[str, str]) -> str:
+    def repl(m: re.Match[str]) -> str:
+        if m.group(2) != link:
+            return m.group(0)
+        attrs = dict(re.findall(r'(\w+)="([^"]*)"', m.group(5)))
+        attrs.update(moments)
+        body = " ".join(f'{k}="{v}"' for k, v in attrs.items())
+        return f"{m.group(1)}{m.group(3) if mass is None else mass}{m.group(4)}{body} {m.group(6)}"
+
+    out = _INERTIAL.sub(repl, text)
+    assert out != text or (mass is None and not moments), link
+    return out
+
+
+@st.composite
+def urdf_cases(draw: Any) -> Case:
+    """A UR5 URDF with one link's inertial element unreadable, physically impossible or valid,
+    or a mimic joint, bounded over a small box (4 samples): bad ones must be refused."""
+    text = _ur5_urdf()
+    link = draw(st.sampled_from(_MOVING_LINKS))
+    kind = draw(st.sampled_from(["unreadable mass", "unreadable inertia", "negative mass", "zero mass",
+                                 "indefinite", "triangle", "valid", "mimic active", "mimic locked"]))
+    refused, said = True, ""
+    if kind == "unreadable mass":
+        text, said = _with_inertial(text, link, draw(_UNREADABLE), {}), rf"link '{link}' has an unreadable <mass"
+    elif kind == "unreadable inertia":
+        k = draw(st.sampled_from(["ixx", "ixy", "iyy", "izz"]))
+        text, said = _with_inertial(text, link, None, {k: draw(_UNREADABLE)}), rf"link '{link}' has an unreadable <inertia {k}>"
+    elif kind == "negative mass":
+        m = draw(st.floats(min_value=1e-6, max_value=1e300)) * -1
+        text, said = _with_inertial(text, link, repr(m), {}), rf"link '{link}': mass .* is negative"
+    elif kind == "zero mass":
+        text, said = _with_inertial(text, link, draw(st.sampled_from(["0", "0.0", "-0"])), {}), \
+            rf"link '{link}': mass is 0 kg but the inertia is not zero"
+    elif kind == "indefinite":
+        v = -draw(st.floats(min_value=1e-6, max_value=10.0))
+        text, said = _with_inertial(text, link, None, {"iyy": repr(v)}), rf"link '{link}': inertia is not positive definite"
+    elif kind == "triangle":
+        text, said = _with_inertial(text, link, None, {"ixx": "0.01", "iyy": "0.01", "izz": "0.5"}), \
+            rf"link '{link}': inertia violates the triangle inequality"
+    elif kind == "valid":  # a physical change: the check must let it through
+        scale = draw(st.floats(min_value=0.5, max_value=2.0))
+        text = _with_inertial(text, link, f"{3.0 * scale:.6g}", {"ixx": "0.02", "iyy": "0.02", "izz": "0.01"})
+        refused = False
+    elif kind == "mimic active":
+        j, lead = draw(st.sampled_from(_ACTIVE)), draw(st.sampled_from(_ACTIVE + _LOCKED))
+        text = text.replace(f'<joint name="{j}" type="revolute">', f'<joint name="{j}" type="revolute">'
+                                                                   f'<mimic joint="{lead}"/>', 1)
+        said = rf"joint '{j}' mimics joint '{lead}'"
+    else:  # a mimic between two locked joints: locked at their values, it moves nothing
+        j = draw(st.sampled_from(_LOCKED[1:]))
+        text = text.replace(f'<joint name="{j}" type="revolute">', f'<joint name="{j}" type="revolute">'
+                                                                   '<mimic joint="wrist_1_joint"/>', 1)
+        refused = False
+    args = ["bounds", "--urdf", "{dir}/arm.urdf", "--frame", "tool0", "--lock", ",".join(_LOCKED),
+            "--workspace", "0.38:0.42,-0.02:0.02,0.12:0.14", "--samples", "4", "--no-refine", "--quiet", "--json"]
+    return Case(f"urdf {kind}", args, {"arm.urdf": text.encode()}, refused, said)
+
+
+@st.composite
+def budget_cases(draw: Any) -> Case:
+    """``bounds --proof`` with a gap target or time budget that proves nothing (refused before any
+    work), or a meaningful one on the point model's small box (accepted)."""
+    box = ["--robot", "point", "--workspace", "0.3:0.31,0:0.01,0.1:0.11", "--max-boxes", "20", "--quiet"]
+    kind = draw(st.sampled_from(["tol", "time", "good"]))
+    if kind == "tol":
+        v = draw(st.one_of(st.sampled_from(["1", "10", "1e308", "nan", "inf", "-inf", "0", "-1", "1.0000001"]),
+                           st.floats(min_value=1.0, max_value=1e300).map(repr)))
+        return Case("proof tol", ["bounds", "--proof", "--tol", v, "--time-limit", "0.5", *box], refused=True,
+                    said=r"^error: --tol: ")
+    if kind == "time":
+        v = draw(st.one_of(st.sampled_from(["inf", "1e308", "nan", "-inf", "0", "-1", "864001"]),
+                           st.floats(min_value=864000.5, max_value=1e308).map(repr)))
+        return Case("proof time", ["bounds", "--proof", "--time-limit", v, *box], refused=True,
+                    said=r"^error: --time-limit: ")
+    tol = draw(st.sampled_from(["0.05", "0.5", "0.999"]))
+    return Case("proof good", ["bounds", "--proof", "--tol", tol, "--time-limit", "1", *box, *_json(draw)],
+                refused=False)
+
+
+_LABEL = st.text(alphabet=string.ascii_lowercase + string.digits, min_size=1, max_size=8)
+
+
+@st.composite
+def scheduler_cases(draw: Any) -> Case:
+    """``campaign --scheduler`` with a host name no resolver takes (refused before any network)."""
+    kind = draw(st.integers(0, 3))
+    if kind == 0:  # an empty label
+        labels = draw(st.lists(_LABEL, min_size=1, max_size=3))
+        at = draw(st.integers(0, len(labels)))
+        host = ".".join(labels[:at] + [""] + labels[at:]) + draw(st.sampled_from(["", ".x"]))
+        if host.startswith(".") is False and ".." not in host and not host.endswith("."):
+            host = host + ".."
+    elif kind == 1:  # a label of 64 to 200 characters
+        host = draw(_LABEL) + "." + "a" * draw(st.integers(64, 200)) + ".com"
+    elif kind == 2:  # more than 253 characters in all
+        host = ".".join(["abcdefghij"] * draw(st.integers(24, 60)))
+    else:
+        host = draw(st.sampled_from(["a..b", ".", "..", "x.." , "." * 5]))
+    port = draw(st.integers(1, 65535))
+    return Case("scheduler host", ["campaign", POINT_FILE, "--scheduler", f"tcp://{host}:{port}", "--runs", "2",
+                                   "--kp", "2000", "--kd", "200", "--kf", "1", "--ki", "5", "--quiet"],
+                refused=True, said=r"^error: --scheduler: cannot resolve the host name ")
+
+
+@st.composite
+def dotted_key_cases(draw: Any) -> Case:
+    """The point-mass example with one dotted key of 2 to 40,000 parts added (as a table header,
+    a key or inside an inline table, bare or quoted parts): more than 32 refused, with its line."""
+    base = Path(POINT_FILE).read_text()
+    parts = draw(st.one_of(st.integers(2, 40), st.integers(33, 40_000)))
+    quoted = draw(st.booleans())
+    part = '"p.q"' if quoted else "p"
+    key = ".".join([part] * parts)
+    where = draw(st.sampled_from(["header", "key", "inline"]))
+    line = {"header": f"[{key}]\nx = 1", "key": f"{key} = 1", "inline": f"zz = {{ {key} = 1 }}"}[where]
+    text = base + "\n" + line + "\n"
+    n = base.count("\n") + 2
+    refused = parts > 32
+    said = rf"line {n}: a dotted key of more than 32 parts" if refused else ""
+    # 32 parts or fewer: past the pre-scan, refused later as an unknown key (judged by run_case)
+    return Case(f"dotted key {where}", ["validate", "{dir}/p.toml"], {"p.toml": text.encode()},
+                True if refused else None, said)
+
+
+#: The generators of issue 25's inputs, by kind (the damaged cache entries have their own
+#: test: they need a cache folder; huge sensor delays belong to the sensor chain's own work).
+HARDENING_CASES = st.one_of(urdf_cases(), budget_cases(), scheduler_cases(), dotted_key_cases())
+
+
+def run_expected(case: Case, tmp: Path) -> str:
+    """Write the case's files into ``tmp``, run it (:func:`run_case`), and check its verdict.
+
+    Returns
+    -------
+    str
+        The outcome label of :func:`run_case`.
+
+    Raises
+    ------
+    AssertionError
+        A bad input accepted (exit other than 2), a good one refused, or the message not
+        matching ``said``.
+    """
+    for name, data in case.files.items():
+        (tmp / name).write_bytes(data)
+    args = [a.replace("{dir}", str(tmp)) for a in case.args]
+    r = runner.invoke(app, args)
+    outcome = judge(args, r)
+    if case.refused is True:
+        assert r.exit_code == 2, f"accepted bad input ({case.kind}): {args}: exit {r.exit_code}: {r.output[-300:]}"
+        line = next(ln for ln in r.stderr.splitlines() if ln.startswith("error: "))
+        assert re.search(case.said, line), f"{case.kind}: {args}: {line}"
+    elif case.refused is False:
+        assert r.exit_code != 2, f"refused good input ({case.kind}): {args}: {r.stderr[-300:]}"
+    return outcome
