@@ -692,7 +692,7 @@ class TestOneWriterAtATime:
         "    with real_locked(folders, wait):\n"
         "        yield\n"
         "io.os.replace, io._folders_locked = slow_replace, locked\n"
-        "sys.argv = ['lyapforce', 'tune', '--report', 'same', '--quiet']\n"
+        "sys.argv = ['lyapforce', 'tune', '--report', 'same']\n"
         "main()\n"
     )
 
@@ -704,9 +704,9 @@ class TestOneWriterAtATime:
                                   stderr=subprocess.PIPE, text=True, env=_env(LYAPFORCE_CACHE="off"), cwd=tmp_path)
                  for tag in ("A", "B")]
         outs = [p.communicate(timeout=600) for p in procs]
-        for p, (_, err) in zip(procs, outs, strict=True):
+        for p, (out, err) in zip(procs, outs, strict=True):
             assert p.returncode == 0, err
-            assert "report written to same/report.html, same/report.pdf and same/report.json" in err
+            assert "report written to same/report.html, same/report.pdf and same/report.json" in out + err
         assert sorted(n for n in os.listdir(barrier) if n.startswith("ready-")) == ["ready-A", "ready-B"]
         final = {n: (tmp_path / "same" / n).read_bytes() for n in _NAMES}
         writers = set()

@@ -336,7 +336,9 @@ BOUNDS = "[bounds]\nlambda_max = 30.0\nphi = 10.0\n"
 BAD_FILES = {
     "not-utf8": (b"name = \"\xff\xfe\"\n" + BOUNDS.encode(), "problem", "not UTF-8"),
     "deep-tables": ("x = " + "[" * 600 + "]" * 600 + "\n" + BOUNDS, "problem", "nest"),
-    "deep-dotted": ("[" + ".".join(["a"] * 300) + "]\n" + BOUNDS, "problem", "nested"),
+    # 300 parts: refused before parsing (issue 25); 20 (under the 32-part cap): by the nesting rule
+    "deep-dotted": ("[" + ".".join(["a"] * 300) + "]\n" + BOUNDS, "problem", "dotted key of more than 32 parts"),
+    "deep-dotted-20": ("[" + ".".join(["a"] * 20) + "]\n" + BOUNDS, "problem", "nested"),
     "int-beyond-float": ("[bounds]\nlambda_max = " + "9" * 400 + "\nphi = 1.0\n", "bounds.lambda_max",
                          "finite"),
     "bounds-without-phi": ("[bounds]\nlambda_max = 30.0\n", "bounds.phi", r"missing key phi in \[bounds\]"),
