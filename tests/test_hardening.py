@@ -715,3 +715,26 @@ class TestOneWriterAtATime:
             assert len(who) == 1, n  # the two runs' files differ (time stamps), so each file has one writer
             writers.add(who[0])
         assert writers == {"B"}, writers  # one run's HTML, PDF and JSON (B waited, then renamed), never a mix
+
+    def test_an_interrupt_between_two_renames_puts_the_old_files_back(self, tmp_path: Path,
+                                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+        from lyapforce.runtime import io as _io
+        from lyapforce.runtime.interrupt import Terminated
+
+        out = tmp_path / "out"
+        out.mkdir()
+        for n in _NAMES:
+            (out / n).write_text(f"old:{n}")
+        real_replace, calls = os.replace, []
+
+        def replace_then_signal(src, dst):  # noqa: ANN001, ANN202
+            calls.append(dst)
+            real_replace(src, dst)
+            if len(calls) == 2:
+                raise Terminated  # what the SIGTERM handler raises, after the second rename
+
+        monkeypatch.setattr(_io.os, "replace", replace_then_signal)
+        with pytest.raises(Terminated):
+            _io.atomic_write_many({out / n: f"new:{n}" for n in _NAMES})
+        assert {n: (out / n).read_text() for n in _NAMES} == {n: f"old:{n}" for n in _NAMES}
+        assert sorted(p.name for p in out.iterdir()) == sorted(_NAMES)  # no temporary or kept copy left

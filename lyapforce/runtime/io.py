@@ -239,6 +239,9 @@ def atomic_write_many(files: Mapping[str | Path, bytes | str | Callable[[Path], 
                 except OSError as exc:
                     _restore(backups)
                     raise io_error(t, exc) from None
+                except BaseException:  # Ctrl-C or SIGTERM between two renames: all as they were
+                    _restore(backups)
+                    raise
     finally:
         for _, tmp in temps:
             with contextlib.suppress(OSError):
