@@ -659,18 +659,16 @@ _LABEL = st.text(alphabet=string.ascii_lowercase + string.digits, min_size=1, ma
 def scheduler_cases(draw: Any) -> Case:
     """``campaign --scheduler`` with a host name no resolver takes (refused before any network)."""
     kind = draw(st.integers(0, 3))
-    if kind == 0:  # an empty label
+    if kind == 0:  # an empty label, first or between two (a trailing dot is a valid absolute name)
         labels = draw(st.lists(_LABEL, min_size=1, max_size=3))
-        at = draw(st.integers(0, len(labels)))
-        host = ".".join(labels[:at] + [""] + labels[at:]) + draw(st.sampled_from(["", ".x"]))
-        if host.startswith(".") is False and ".." not in host and not host.endswith("."):
-            host = host + ".."
+        at = draw(st.integers(0, len(labels) - 1))
+        host = ".".join(labels[:at] + [""] + labels[at:])
     elif kind == 1:  # a label of 64 to 200 characters
         host = draw(_LABEL) + "." + "a" * draw(st.integers(64, 200)) + ".com"
     elif kind == 2:  # more than 253 characters in all
         host = ".".join(["abcdefghij"] * draw(st.integers(24, 60)))
     else:
-        host = draw(st.sampled_from(["a..b", ".", "..", "x.." , "." * 5]))
+        host = draw(st.sampled_from(["a..b", ".", "..", "x..", "." * 5]))
     port = draw(st.integers(1, 65535))
     return Case("scheduler host", ["campaign", POINT_FILE, "--scheduler", f"tcp://{host}:{port}", "--runs", "2",
                                    "--kp", "2000", "--kd", "200", "--kf", "1", "--ki", "5", "--quiet"],
