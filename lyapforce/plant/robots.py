@@ -129,6 +129,10 @@ __all__ = [
     "panda",
     "puma560",
     "example_robot_data_dir",
+    "inertia_problem",
+    "check_urdf_model",
+    "check_pinocchio_model",
+    "MODEL_CHECK_SAMPLES",
 ]
 
 #: Every branch name a workspace (``--branch``) accepts: ``"worst"`` and the named branches
@@ -773,6 +777,15 @@ def check_urdf_model(path: Path, active: Sequence[str] | None, *, name: str) -> 
     joints left after locking) may carry ``<mimic>`` or be mimicked by another joint
     (``active = None``: the inertial elements only).
 
+    Parameters
+    ----------
+    path : Path
+        The URDF file (already read by the URDF parser).
+    active : sequence of str or None
+        The names of the three joints left after locking (None: skip the mimic check).
+    name : str
+        Model name, for the messages.
+
     Raises
     ------
     RobotModelError
@@ -844,6 +857,13 @@ def check_pinocchio_model(model, *, name: str) -> None:  # noqa: ANN001 - pinocc
     The body that each joint carries (links rigidly attached to it merged in) must pass
     :func:`inertia_problem` with ``strict=False`` (a URDF's links are checked strictly by
     :func:`check_urdf_model`), and every armature entry must be finite and >= 0.
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        The (reduced) model.
+    name : str
+        Model name, for the messages.
 
     Raises
     ------
