@@ -31,7 +31,15 @@ from lyapforce.errors import (
 from lyapforce.runtime import interrupt as _interrupt
 from lyapforce.runtime.io import OutputError, missing_folder
 from lyapforce.runtime.numfmt import fmt, fmt_interval
-from lyapforce.spec import Gains, PlantBounds, Problem, default_problem, load_problem, to_dict
+from lyapforce.spec import (
+    Gains,
+    PlantBounds,
+    Problem,
+    default_problem,
+    load_problem,
+    positive_number,
+    to_dict,
+)
 from lyapforce.status import BoundsKind
 
 __all__ = [
@@ -123,12 +131,22 @@ IGNORE_SIGINT_WHEN_ENDING = False
 interrupt_reported = False
 
 
-def _ending_on_interrupt() -> None:
+#: Exit code of a command stopped by SIGTERM (128 + SIGTERM, as shells report it).
+TERMINATED = 143
+
+
+def _ending_on_interrupt() -> int:
+    """Print the one line of an interrupt (Ctrl-C) or a SIGTERM; the exit code to end with."""
     global interrupt_reported
     if IGNORE_SIGINT_WHEN_ENDING and threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if _interrupt.terminated():
+        typer.echo("error: terminated.", err=True)
+        interrupt_reported = True
+        return TERMINATED
     typer.echo("error: interrupted.", err=True)
     interrupt_reported = True
+    return INTERRUPTED
 
 
 #: The problem field each command-line flag sets, by the flag's parameter name: an error in
@@ -198,6 +216,8 @@ def guarded(fn: F) -> F:
       printed after it as one ``warning: ...`` line each; library deprecations are dropped.
     - Ctrl-C (``KeyboardInterrupt``): ``error: interrupted.``, exit 130. Commands that start
       worker processes shut them down before the interrupt reaches this point.
+    - SIGTERM (once :func:`lyapforce.runtime.interrupt.catch_sigterm` is in place, as the
+      console script does): the same clean-up, then ``error: terminated.``, exit 143.
     - A closed stdout (``| head -1``): nothing printed, exit 141.
     """
 
@@ -219,7 +239,7 @@ def guarded(fn: F) -> F:
                         # yet"): once a SIGINT was noted, whatever the command raises is the
                         # interrupt's doing.
                         if _interrupt.requested():
-                            raise KeyboardInterrupt from exc
+                            raise (_interrupt.Terminated if _interrupt.terminated() else KeyboardInterrupt) from exc
                         raise
                     # A Ctrl-C that a library swallowed (raised inside a finaliser) still ends here.
                     _interrupt.check()
@@ -227,9 +247,8 @@ def guarded(fn: F) -> F:
                     return out
             finally:
                 _print_warnings(caught)
-        except KeyboardInterrupt:
-            _ending_on_interrupt()
-            raise typer.Exit(INTERRUPTED) from None
+        except KeyboardInterrupt:  # Terminated (SIGTERM) included: exit 143
+            raise typer.Exit(_ending_on_interrupt()) from None
         except BrokenPipeError:
             _silence_stdout()
             raise typer.Exit(BROKEN_PIPE) from None
@@ -245,8 +264,7 @@ def guarded(fn: F) -> F:
         except Exception as exc:  # a Ctrl-C wrapped by a library (numba: SystemError from it)
             if not interrupted(exc):
                 raise
-            _ending_on_interrupt()
-            raise typer.Exit(INTERRUPTED) from None
+            raise typer.Exit(_ending_on_interrupt()) from None
 
     return wrapper  # type: ignore[return-value]
 
@@ -511,14 +529,21 @@ class Overrides:
         Raises
         ------
         SpecError
-            When only one of them is given.
+            When only one of them is given, or one is not a number in (0, 1e15] N/m (the rule
+            of a problem file's ``environment.stiffness_min/max``), or ``--k-min > --k-max``.
         """
         if (self.k_min is None) != (self.k_max is None):
             raise SpecError(
                 "stiffness range",
                 "give both --k-min and --k-max (N/m); for a single stiffness give the same value twice.",
             )
-        return None if self.k_min is None else (float(self.k_min), float(self.k_max))  # type: ignore[arg-type]
+        if self.k_min is None:
+            return None
+        kmin = positive_number("--k-min", self.k_min, unit="N/m")
+        kmax = positive_number("--k-max", self.k_max, unit="N/m")
+        if kmin > kmax:
+            raise SpecError("--k-min", f"{kmin:g} N/m exceeds --k-max {kmax:g} N/m; give --k-min <= --k-max.")
+        return kmin, kmax
 
     def plant_bounds(self) -> PlantBounds:
         """The bounds given by the flags alone (no problem file), validated.

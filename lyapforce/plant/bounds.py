@@ -524,12 +524,27 @@ def compute_bounds(
     if key is not None:
         hit = _cache.load("bounds", key)
         if hit is not None:
-            with contextlib.suppress(ValueError):
-                return _cache.from_dict(BoundsResult, hit)
+            with contextlib.suppress(ValueError, TypeError, OverflowError, RecursionError):
+                cached = _cache.from_dict(BoundsResult, hit)
+                if _plausible(cached):  # else damaged: computed again (and the entry rewritten)
+                    return cached
     result = _compute_bounds(robot, workspace, samples, seed, refine, sf, show_progress)
     if key is not None:
         _cache.store("bounds", key, to_dict(result))
     return result
+
+
+def _plausible(result: BoundsResult) -> bool:
+    """The range check of a cached result, as for user input: ``0 < λ_m ≤ λ_M``, ``Φ ≥ 0``,
+    ``σ_min(J) ≥ 0``, on the result and each of its branches (every number is already finite:
+    :func:`lyapforce.runtime.cache.from_dict`), and a safety factor ``≥ 1``."""
+
+    def ok(lm: float | None, lM: float, ph: float, sg: float | None) -> bool:
+        return (lM > 0 and ph >= 0 and (lm is None or 0 < lm <= lM) and (sg is None or sg >= 0))
+
+    return (result.safety_factor >= 1.0 and result.samples >= 0 and result.evaluations >= 0
+            and ok(result.lambda_min, result.lambda_max, result.phi, result.sigma_min_J)
+            and all(ok(b.lambda_min, b.lambda_max, b.phi, b.sigma_min_J) for b in result.branches))
 
 
 def _cache_key(
@@ -846,6 +861,15 @@ def _bound_branch(
             bar.advance(64)
     bar.advance(n % 64)
     lam = np.linalg.eigvalsh(Bs)
+    bad = ~np.all(np.isfinite(lam), axis=1) | (lam[:, 0] <= 0.0)
+    if np.any(bad):  # the robot model check samples joint space; this is the box itself
+        p = int(np.flatnonzero(bad)[0])
+        x, q = pts[p], Q[p]
+        raise RobotModelError(
+            f"{ev.robot.name}: the inertia matrix B(x) is not positive definite at x = ({x[0]:.4g}, {x[1]:.4g}, "
+            f"{x[2]:.4g}) m (q = ({q[0]:.4g}, {q[1]:.4g}, {q[2]:.4g}), branch {ev.branch}; smallest eigenvalue "
+            f"{lam[p, 0]:.4g} kg); an arm's kinetic energy is positive: check the masses and inertias of its links "
+            "(see 'robot model check' in the docs' robot page).")
     phis, dirs = phi_unit(Ds)
     lam_min_v, lam_max_v = lam[:, 0], lam[:, -1]
     best: dict[str, tuple[float, np.ndarray, np.ndarray, np.ndarray | None]] = {}
