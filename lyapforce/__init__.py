@@ -67,7 +67,9 @@ _LAZY: dict[str, tuple[str, ...]] = {
     "analysis.linear": ('LinearizedVerdict', 'RegionComparison', 'linearized_verdict', 'region_comparison',),
     "analysis.polytopic": ('PolytopicCertificate', 'max_decay_rate', 'polytopic_certificate',),
     "analysis.attraction": ('RegionOfAttraction', 'region_of_attraction',),
-    "analysis.sampled": ('SampledVerdict', 'SamplePeriodConstraint', 'max_sample_period', 'sampled_verdict',),
+    "analysis.sampled": ('SampledVerdict', 'max_sample_period', 'sampled_verdict',),
+    "analysis.stiffness": ('SamplePeriodConstraint',),
+    "analysis.digital_loop": ('DigitalLoop',),
     "status": ('BoundsKind', 'GainSource', 'SamplePeriodStatus', 'Verdict',),
     "gains.workflow": ('Design', 'ProblemBounds', 'design', 'problem_bounds', 'GainChoice', 'choose_gains',),
     "job": ('JobResult', 'run_job',),
@@ -168,6 +170,7 @@ __all__ = [
     "region_of_attraction",
     "SampledVerdict",
     "SamplePeriodConstraint",
+    "DigitalLoop",
     "sampled_verdict",
     "max_sample_period",
     # the main job and its report (write_reports is imported lazily: matplotlib, jinja2, typst)

@@ -72,6 +72,7 @@ from lyapforce.analysis.linear import (
     region_comparison,
 )
 from lyapforce.analysis.polytopic import PolytopicCertificate, max_decay_rate
+from lyapforce.analysis.digital_loop import DigitalLoop
 from lyapforce.analysis.sampled import SamplePeriodLimit, max_sample_period
 from lyapforce.errors import LyapforceError, SpecError
 from lyapforce.gains.envelope import Envelope
@@ -263,6 +264,9 @@ class Beyond:
         What each linearised result covers (all: B and k frozen in time).
     attraction_scope : Scope
         What the region of attraction covers (the theorem's scope: it comes from V (29)).
+    digital_loop : DigitalLoop, optional
+        The problem's digital loop (None in continuous time); ``period_limit`` keeps its sensor
+        and ``period_limit_delay`` adds a one-sample computation delay to it.
     """
 
     comparison: RegionComparison
@@ -281,6 +285,7 @@ class Beyond:
     polytopic_scope: Scope = POLYTOPIC_ISOTROPIC
     sampled_scope: Scope = SAMPLED_DATA_ISOTROPIC
     attraction_scope: Scope = field(default_factory=lambda: theorem_scope(BoundsKind.GIVEN))
+    digital_loop: Any = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -738,9 +743,12 @@ def _beyond_stage(
         notes.append(f"region of attraction: {exc}")
 
     limits: list[SamplePeriodLimit | None] = []
+    T = float(problem.simulation.sample_period)
+    # The problem's digital loop (its sensor chain); without and with the computation delay.
+    sensor = problem.sensor if T > 0 else None
     for delay in (False, True):
         try:
-            limits.append(max_sample_period(gains, pb, env, delay=delay))
+            limits.append(max_sample_period(gains, pb, env, delay=delay, sensor=sensor))
         except LyapforceError as exc:
             notes.append(f"largest sample period (delay={delay}): {exc}")
             limits.append(None)
@@ -756,6 +764,7 @@ def _beyond_stage(
         period_limit=limits[0],
         period_limit_delay=limits[1],
         polytopic_region=POLYTOPIC_REGION_SKIPPED,
+        digital_loop=DigitalLoop.from_problem(problem) if T > 0 else None,
         notes=tuple(notes),
         polytopic_scope=POLYTOPIC_ALIGNED if pc is not None and pc.vertices == "aligned" else POLYTOPIC_ISOTROPIC,
         attraction_scope=theorem_scope(kind, certified=certified),

@@ -45,7 +45,12 @@ __all__ = [
     "SensorSpec",
     "ControllerSpec",
     "INTEGRAL_VARIANTS",
+    "COMPUTATION_DELAYS",
+    "IntegralVariant",
+    "SensorFilter",
+    "SENSOR_FILTERS",
     "Problem",
+    "check_delay_within_run",
     "Kind",
     "FieldInfo",
     "NumberRange",
@@ -869,14 +874,28 @@ class SimulationSpec:
 
 
 # --------------------------------------------------------------------------- sensor, controller
+class SensorFilter(enum.Enum):
+    """Where the force sensor's low-pass filter acts (``[sensor] filter``)."""
+
+    DIGITAL = "digital"
+    ANALOG = "analog"
+
+
+#: The values of ``sensor.filter``.
+SENSOR_FILTERS = tuple(v.value for v in SensorFilter)
+
+
 @dataclass(frozen=True)
 class SensorSpec:
     """The force sensor of the digital loop: low-pass filter, transport delay, noise.
 
     Used by the sampled-data analysis and the envelope (:mod:`lyapforce.analysis.sampled`,
     :mod:`lyapforce.gains.envelope`) and by digital simulations (:class:`lyapforce.simulation.simulate.SensorModel`).
-    The filter acts on the sampled force: its ZOH equivalent, updated with the current sample
-    (first order: ``y_j = y_{j-1} + a (f_j - y_{j-1})``, ``a = 1 - exp(-2π f_c T)``).
+    ``filter = "digital"``: the filter acts on the sampled force, its ZOH equivalent updated
+    with the current sample (first order: ``y_j = y_{j-1} + a (f_j - y_{j-1})``,
+    ``a = 1 - exp(-2π f_c T)``), after the delay. ``filter = "analog"``: the filter acts in
+    continuous time on the contact force before the sampler (a hardware anti-aliasing stage),
+    so its state is part of the ZOH-discretised plant; the delay follows the sampler.
 
     Parameters
     ----------
@@ -893,6 +912,9 @@ class SensorSpec:
         Transport delay d of the force signal, whole samples (>= 0).
     noise_std : float
         White measurement noise per component, N (>= 0; simulations only).
+    filter : {"digital", "analog"}
+        Where the low-pass filter acts: ``digital`` on the samples (firmware), ``analog`` in
+        continuous time on the force before the sampler (hardware).
     """
 
     cutoff_hz: float | None = _within(0.0, exclusive=True, default=None)
@@ -900,6 +922,7 @@ class SensorSpec:
     damping: float = _within(0.0, exclusive=True, default=0.7071067811865476)
     delay_samples: int = _within(0.0, default=0)
     noise_std: float = _within(0.0, default=0.0)
+    filter: str = "digital"
 
     def __post_init__(self) -> None:
         if self.cutoff_hz is not None:
@@ -917,6 +940,19 @@ class SensorSpec:
             )
         _set(self, "delay_samples", int(_checked(self, "sensor", "delay_samples")))
         _set(self, "noise_std", _checked(self, "sensor", "noise_std", unit="N"))
+        f = self.filter.value if isinstance(self.filter, SensorFilter) else self.filter
+        if f not in SENSOR_FILTERS:
+            raise SpecError(
+                "sensor.filter",
+                f"unknown filter {shown(self.filter)}; choose one of {', '.join(SENSOR_FILTERS)} "
+                "(digital: on the samples; analog: in continuous time before the sampler).",
+            )
+        _set(self, "filter", f)
+
+    @property
+    def analog(self) -> bool:
+        """Whether the filter acts in continuous time before the sampler (and there is one)."""
+        return self.cutoff_hz is not None and self.filter == SensorFilter.ANALOG.value
 
     def check_period(
         self,
@@ -955,8 +991,24 @@ class SensorSpec:
             )
 
 
+class IntegralVariant(enum.Enum):
+    """The force integral of the law (16) in free space (``[controller] integral``).
+
+    Defined once: :class:`ControllerSpec` validates against it, the digital loop
+    (:class:`lyapforce.analysis.digital_loop.DigitalLoop`), the simulation and the approach
+    runs read it.
+    """
+
+    ALWAYS = "always"
+    IN_CONTACT = "in_contact"
+    CLAMPED = "clamped"
+
+
 #: Force-integral variants of the law (16) in free space, see :class:`ControllerSpec`.
-INTEGRAL_VARIANTS = ("always", "in_contact", "clamped")
+INTEGRAL_VARIANTS = tuple(v.value for v in IntegralVariant)
+
+#: The values of ``controller.computation_delay``, samples.
+COMPUTATION_DELAYS = (0, 1)
 
 
 @dataclass(frozen=True)
@@ -982,14 +1034,27 @@ class ControllerSpec:
     approach_speed_limit : float, optional
         Largest speed of the position set point, m/s: x_d moves from the start towards
         ``task.position`` at this speed (left out: it steps there at once).
+    computation_delay : int
+        Samples between sampling and applying the command: 0 (the command computed from
+        sample j is applied at t_j) or 1 (applied at t_{j+1}, a one-sample computation delay).
     """
 
     integral: str = "always"
     integral_limit: float | None = _within(0.0, exclusive=True, default=None)
     contact_threshold: float | None = _within(0.0, exclusive=True, default=None)
     approach_speed_limit: float | None = _within(0.0, exclusive=True, default=None)
+    computation_delay: int = 0
 
     def __post_init__(self) -> None:
+        if isinstance(self.integral, IntegralVariant):
+            _set(self, "integral", self.integral.value)
+        cd = self.computation_delay
+        if isinstance(cd, bool) or cd not in COMPUTATION_DELAYS:
+            raise SpecError(
+                "controller.computation_delay",
+                f"must be 0 or 1 samples (the command of sample j applied at j or j+1), got {shown(cd)}.",
+            )
+        _set(self, "computation_delay", int(cd))
         if self.integral not in INTEGRAL_VARIANTS:
             raise SpecError(
                 "controller.integral",
@@ -1032,6 +1097,36 @@ class ControllerSpec:
             Desired normal force, N.
         """
         return float(self.contact_threshold) if self.contact_threshold is not None else 0.1 * f_dn
+
+
+def check_delay_within_run(delay_samples: int, T: float, duration: float,
+                           field_name: str = "sensor.delay_samples") -> None:
+    """Refuse a sensor delay longer than the run, with the delay in seconds and the run's length.
+
+    A delay of d samples is ``d T`` s; a run of ``duration`` s never sees a force sample that
+    arrives later, and the loop's state (a shift register of d samples) would cost memory and
+    time for nothing.
+
+    Parameters
+    ----------
+    delay_samples : int
+        d, samples.
+    T : float
+        Sample period, s (0: continuous time; the delay is refused elsewhere).
+    duration : float
+        Length of the run, s.
+    field_name : str
+        Where d comes from (``sensor.delay_samples``, ``--delay-samples``).
+    """
+    if T <= 0 or delay_samples <= 0:
+        return
+    if delay_samples * T > duration:
+        raise SpecError(
+            field_name,
+            f"{delay_samples:,} samples at T = {T:g} s is a delay of {delay_samples * T:g} s, longer "
+            f"than the run of {duration:g} s (simulation.duration): no force sample would reach the "
+            f"controller. A real sensor delays by a few samples; at most {int(duration / T):,} here.",
+        )
 
 
 # --------------------------------------------------------------------------- problem
@@ -1093,6 +1188,8 @@ class Problem:
         if self.robot is not None and self.workspace is None and self.bounds is None:
             raise SpecError("workspace", "a [robot] problem needs a [workspace] box over which to bound B(x).")
         self.sensor.check_period(self.simulation.sample_period)
+        check_delay_within_run(self.sensor.delay_samples, self.simulation.sample_period,
+                               self.simulation.duration)
         mf = self.design.max_force
         if mf is not None and mf <= self.task.force:
             raise SpecError(
@@ -1567,4 +1664,6 @@ def _jsonable(value: Any) -> Any:
         return int(value)
     if isinstance(value, (np.bool_,)):
         return bool(value)
+    if isinstance(value, enum.Enum):
+        return value.value
     return value

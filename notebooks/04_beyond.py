@@ -35,7 +35,7 @@
 import matplotlib.pyplot as plt
 import numpy as np
 
-from lyapforce.analysis import attraction, linear, polytopic, sampled
+from lyapforce.analysis import attraction, linear, polytopic, sampled, stiffness
 from lyapforce.gains.synthesis import tune
 from lyapforce.plant.bounds import plant_bounds_for
 from lyapforce.spec import default_problem
@@ -187,7 +187,7 @@ for delay in (False, True):
     )
 
 # %%
-constraint = sampled.SamplePeriodConstraint.from_problem(problem, bounds, delay=True)
+constraint = stiffness.SamplePeriodConstraint.from_problem(problem, bounds, delay=True)
 print(
     f"tune's gains meet T = {constraint.sample_period * 1e3:g} ms with a delay: {constraint.satisfied(gains)}"
 )

@@ -30,12 +30,11 @@ import scipy.optimize
 
 from lyapforce.analysis.linear import closed_loop_matrix, hurwitz_margin
 from lyapforce.analysis.sampled import (
-    SamplePeriodConstraint,
     discrete_closed_loop,
     sensor_chain,
     sensor_closed_loop,
 )
-from lyapforce.analysis.stiffness import k_max_continuous, k_max_sampled
+from lyapforce.analysis.stiffness import SamplePeriodConstraint, k_max_continuous, k_max_sampled
 from lyapforce.errors import SpecError
 from lyapforce.gains.envelope import envelope
 from lyapforce.plant.robots import PointRobot
@@ -289,10 +288,11 @@ def test_sensor_constraint_uses_the_sensor():
     g = Gains(1000.0, 100.0, 2.0, 5.0)
     plain = SamplePeriodConstraint.from_problem(replace(prob, sensor=SensorSpec()), with_sensor=True)
     with_sensor = SamplePeriodConstraint.from_problem(prob, with_sensor=True)
-    without = SamplePeriodConstraint.from_problem(prob)
+    without = SamplePeriodConstraint.from_problem(prob, with_sensor=False)
+    default = SamplePeriodConstraint.from_problem(prob)  # the problem's own loop: its sensor
     assert plain.satisfied(g)
-    assert not with_sensor.satisfied(g)
-    assert without.satisfied(g) and without.sensor is None
+    assert not with_sensor.satisfied(g) and not default.satisfied(g)
+    assert without.satisfied(g) and without.sensor.cutoff_hz is None
 
 
 # --------------------------------------------------------------------------- simulations
@@ -765,10 +765,11 @@ def test_envelope_text_says_which_loop_and_which_speed(tmp_path):
                                  "150", "--kf", "0.5", "--ki", "5", "--no-confirm", "-q"])
     assert r.exit_code == 0, r.output
     out = r.output
-    assert "zero-order hold at T = 1 ms" in out
-    assert "a 100 Hz force filter of order 2" in out
-    assert "a 2-sample transport delay on the force signal" in out
-    assert "no computation/command delay" in out
+    assert "ZOH at T = 1 ms (1000 Hz)" in out
+    assert "a 100 Hz second-order (ζ 0.707) digital (on the samples) low-pass filter" in out
+    assert "a 2-sample sensor delay (2 ms)" in out
+    assert "command applied at the sample it is computed from" in out
+    assert "k scanned over [1, 1e+10] N/m" in out
     assert "geometric scan of ratio 1.044" in out
     assert "set point moving into the surface from rest 20 mm off it" in out
     summary = next(line for line in out.splitlines() if line.startswith("stable on surfaces"))

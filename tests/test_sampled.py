@@ -11,6 +11,7 @@ import scipy.linalg
 
 from lyapforce.analysis import linear as L
 from lyapforce.analysis import sampled as S
+from lyapforce.analysis import stiffness as ST
 from lyapforce.errors import SpecError
 from lyapforce.spec import Gains, PlantBounds, SensorSpec, default_problem, to_dict
 
@@ -178,23 +179,23 @@ def test_delay_lowers_the_limit_and_kf_sets_it():
 
 
 def test_constraint_for_tune():
-    c = S.SamplePeriodConstraint(5e-3, BOUNDS, K)
+    c = ST.SamplePeriodConstraint(5e-3, BOUNDS, K)
     assert not c.satisfied(GAINS) and c.margin(GAINS) < 0
     kf = c.largest_kf(GAINS)
     assert kf is not None and 0 < kf < GAINS.kf
     assert c.satisfied(Gains(GAINS.kp, GAINS.kd, kf, GAINS.ki))
     assert not c.satisfied(Gains(GAINS.kp, GAINS.kd, kf * 1.01 + 1e-3, GAINS.ki))
-    fast = S.SamplePeriodConstraint(1e-4, BOUNDS, K)
+    fast = ST.SamplePeriodConstraint(1e-4, BOUNDS, K)
     assert fast.satisfied(GAINS) and fast.margin(GAINS) > 0 and fast.largest_kf(GAINS) == GAINS.kf
 
 
 def test_constraint_from_the_default_problem():
     prob = default_problem()
-    c = S.SamplePeriodConstraint.from_problem(prob, BOUNDS)
+    c = ST.SamplePeriodConstraint.from_problem(prob, BOUNDS)
     assert c.sample_period == prob.simulation.sample_period
     assert c.stiffness == (prob.environment.stiffness_min, prob.environment.stiffness_max)
     with pytest.raises(SpecError, match="bounds"):
-        S.SamplePeriodConstraint.from_problem(prob)
+        ST.SamplePeriodConstraint.from_problem(prob)
 
 
 @pytest.mark.parametrize(
@@ -203,7 +204,7 @@ def test_constraint_from_the_default_problem():
         (lambda: S.sampled_verdict(GAINS, BOUNDS, K, 0.0), "positive time"),
         (lambda: S.sampled_verdict(GAINS, BOUNDS, K, 1e-3, vertices="full"), "vertices"),
         (lambda: S.max_sample_period(GAINS, BOUNDS, K, t_min=1.0, t_max=0.1), "below"),
-        (lambda: S.SamplePeriodConstraint(-1.0, BOUNDS, K), "positive time"),
+        (lambda: ST.SamplePeriodConstraint(-1.0, BOUNDS, K), "positive time"),
     ],
     ids=["T-zero", "bad-vertices", "t-range", "constraint-T"],
 )
@@ -224,7 +225,7 @@ def test_results_are_json_values():
         A.region_of_attraction(Gains(2000.0, 150.0, 2.0, 15.0), BOUNDS, K, 0.05),
         S.sampled_verdict(GAINS, BOUNDS, K, 1e-3),
         S.max_sample_period(GAINS, BOUNDS, K),
-        S.SamplePeriodConstraint(1e-3, BOUNDS, K),
+        ST.SamplePeriodConstraint(1e-3, BOUNDS, K),
     ]
     for r in results:
         d = json.loads(json.dumps(to_dict(r)))

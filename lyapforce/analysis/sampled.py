@@ -38,7 +38,7 @@ over the inertia/stiffness vertices and an isotropic grid (spectral radius is no
 the parameters, so the grid densifies the check; it is not a proof for the interior).
 
 Wiring into ``tune`` (for the lead). The spectral-radius condition is not convex in the
-gains, so it cannot enter tune's SDP. Use :class:`SamplePeriodConstraint` as an
+gains, so it cannot enter tune's SDP. Use :class:`lyapforce.analysis.stiffness.SamplePeriodConstraint` as an
 acceptance test on tune's candidates: ``c = SamplePeriodConstraint.from_problem(problem,
 T)``; after the convex solve, ``c.satisfied(gains)``; if it fails, shrink the gain limit
 that sets the limit — k_F: lower ``limits.kf.max`` to ``c.largest_kf(gains)``, the largest
@@ -66,9 +66,10 @@ from lyapforce.analysis.closedloop import (
     stiffness_range,
     unit_normal,
 )
+from lyapforce.analysis.digital_loop import DigitalLoop
 from lyapforce.analysis.scan import SCAN_RATIO, first_loss, scan_method
 from lyapforce.errors import SpecError
-from lyapforce.spec import Gains, PlantBounds, Problem
+from lyapforce.spec import Gains, PlantBounds
 from lyapforce.tolerances import (
     SAMPLED_BISECTION_RTOL,
     SAMPLED_CLOSED_FORM_RTOL,
@@ -78,7 +79,6 @@ from lyapforce.tolerances import (
 __all__ = [
     "SampledVerdict",
     "SamplePeriodLimit",
-    "SamplePeriodConstraint",
     "plant_matrices",
     "discretize",
     "discrete_closed_loop",
@@ -236,15 +236,66 @@ def discretize(A: np.ndarray, Bp: np.ndarray, T: float) -> tuple[np.ndarray, np.
     return E[:n, :n], E[:n, n:]
 
 
-def sensor_chain(sensor: Any, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    r"""The digital force sensor as a discrete state space ``m_j = C s_j + D r_j``.
+#: Longest sensor delay the eigenvalue analysis takes, samples: the closed loop carries one state
+#: per delayed sample, and each spectral radius is a dense eigenvalue problem of that size (a
+#: scan evaluates thousands). Longer delays are refused with this estimate, not attempted.
+MAX_ANALYSED_DELAY = 200
 
-    The raw sample ``r_j`` is delayed by ``d = sensor.delay_samples`` samples, then filtered.
-    The filter is the exact ZOH equivalent ``(Φ_f, Γ_f)`` of ``ω_c/(s + ω_c)`` (order 1) or
-    ``ω_c²/(s² + 2ζω_c s + ω_c²)`` (order 2), ``ω_c = 2π f_c``, updated with the current
-    sample and read after the update, ``x_j = Φ_f x_{j-1} + Γ_f u_j``, ``m_j = C_f x_j``
-    (order 1: ``m_j = m_{j-1} + a (u_j - m_{j-1})``, ``a = 1 - e^{-ω_c T}``, as in
-    :class:`lyapforce.simulation.simulate.SensorModel`).
+
+def check_analysed_delay(delay_samples: int, field_name: str = "sensor.delay_samples") -> None:
+    """Refuse a delay whose closed loop is too large for the eigenvalue scans, with an estimate.
+
+    Parameters
+    ----------
+    delay_samples : int
+        d, samples.
+    field_name : str
+        Where d comes from, for the message.
+    """
+    d = int(delay_samples)
+    if d > MAX_ANALYSED_DELAY:
+        n = d + 12
+        raise SpecError(
+            field_name,
+            f"a {d:,}-sample delay makes each spectral radius a {n:,} x {n:,} eigenvalue problem "
+            f"(about {10 * n**3 / 1e9:.3g} Gflop, {8 * n * n / 1e6:.3g} MB, and a stiffness scan "
+            f"solves thousands); the digital-loop analysis takes delays up to "
+            f"{MAX_ANALYSED_DELAY} samples. A real sensor delays by a few samples: check the value.",
+        )
+
+
+def filter_state_space(sensor: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    r"""The continuous low-pass filter ``ẋ = A_f x + B_f u``, ``y = C_f x`` of ``[sensor]``.
+
+    ``ω_c/(s + ω_c)`` (order 1) or ``ω_c²/(s² + 2ζω_c s + ω_c²)`` (order 2), ``ω_c = 2π f_c``;
+    None without a cut-off. The digital filter is its ZOH equivalent on the samples; the
+    analog one runs in continuous time before the sampler (:mod:`lyapforce.analysis.digital_loop`).
+    """
+    fc = None if sensor is None else sensor.cutoff_hz
+    if fc is None:
+        return None
+    w = 2.0 * np.pi * float(fc)
+    if sensor.filter_order == 1:
+        return np.array([[-w]]), np.array([[w]]), np.array([[1.0]])
+    z = float(sensor.damping)
+    return (np.array([[0.0, 1.0], [-w * w, -2.0 * z * w]]), np.array([[0.0], [w * w]]),
+            np.array([[1.0, 0.0]]))
+
+
+def _is_analog(sensor: Any) -> bool:
+    return sensor is not None and sensor.cutoff_hz is not None and getattr(sensor, "filter", "digital") == "analog"
+
+
+def sensor_chain(sensor: Any, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    r"""The discrete part of the force sensor as a state space ``m_j = C s_j + D r_j``.
+
+    The raw sample ``r_j`` is delayed by ``d = sensor.delay_samples`` samples (a shift
+    register), then, for a digital filter, filtered. The digital filter is the exact ZOH
+    equivalent ``(Φ_f, Γ_f)`` of :func:`filter_state_space`, updated with the current sample
+    and read after the update, ``x_j = Φ_f x_{j-1} + Γ_f u_j``, ``m_j = C_f x_j`` (order 1:
+    ``m_j = m_{j-1} + a (u_j - m_{j-1})``, ``a = 1 - e^{-ω_c T}``). An analog filter
+    (``filter = "analog"``) is not part of this chain: it acts before the sampler, in the
+    plant (:func:`discrete_closed_loop`), and ``r_j`` is its output.
 
     Parameters
     ----------
@@ -257,26 +308,14 @@ def sensor_chain(sensor: Any, T: float) -> tuple[np.ndarray, np.ndarray, np.ndar
     -------
     A, B, C, D : ndarray
         ``s_{j+1} = A s_j + B r_j``, ``m_j = C s_j + D r_j``; the state is the delay line
-        ``(r_{j-1}, …, r_{j-d})`` followed by the filter state ``x_{j-1}`` (0, 1 or 2 entries).
+        ``(r_{j-1}, …, r_{j-d})`` followed by the digital filter state ``x_{j-1}`` (0, 1 or 2
+        entries).
     """
     t = _period(T)
     d = 0 if sensor is None else int(sensor.delay_samples)
-    fc = None if sensor is None else sensor.cutoff_hz
-    if fc is None:
-        Af = np.zeros((0, 0))
-        Bf = np.zeros((0, 1))
-        Cf = np.zeros((1, 0))
-    else:
-        w = 2.0 * np.pi * float(fc)
-        if sensor.filter_order == 1:
-            Af, Bf, Cf = np.array([[-w]]), np.array([[w]]), np.array([[1.0]])
-        else:
-            z = float(sensor.damping)
-            Af = np.array([[0.0, 1.0], [-w * w, -2.0 * z * w]])
-            Bf, Cf = np.array([[0.0], [w * w]]), np.array([[1.0, 0.0]])
-    nf = Af.shape[0]
-    if nf:
-        Pf, Gf = discretize(Af, Bf, t)
+    check_analysed_delay(d)
+    ss = None if _is_analog(sensor) else filter_state_space(sensor)
+    nf = 0 if ss is None else ss[0].shape[0]
     ns = d + nf
     A = np.zeros((ns, ns))
     B = np.zeros((ns, 1))
@@ -284,13 +323,16 @@ def sensor_chain(sensor: Any, T: float) -> tuple[np.ndarray, np.ndarray, np.ndar
     Cu = np.zeros((1, ns))
     Du = np.zeros((1, 1))
     if d:
-        A[1:d, : d - 1] = np.eye(d - 1)  # shift the line
+        idx = np.arange(1, d)
+        A[idx, idx - 1] = 1.0  # shift the line (companion structure, set entry by entry)
         B[0, 0] = 1.0
         Cu[0, d - 1] = 1.0
     else:
         Du[0, 0] = 1.0
-    if not nf:
+    if ss is None:
         return A, B, Cu, Du
+    Af, Bf, Cf = ss
+    Pf, Gf = discretize(Af, Bf, t)
     # x_j = Φ_f x_{j-1} + Γ_f u_j;  m_j = C_f x_j.
     A[d:, d:] = Pf
     A[d:, :] += Gf @ Cu
@@ -382,17 +424,40 @@ def _controller(
     return K[:, :6], K[:, 6:7], (H - Hf)[:, :6]
 
 
-def _loop(gains: Gains, B: Any, stiffness: float, n: np.ndarray) -> tuple[Any, ...]:
+def _loop(gains: Gains, B: Any, stiffness: float, n: np.ndarray, sensor: Any = None) -> tuple[Any, ...]:
     """The T-independent parts of :func:`discrete_closed_loop` at one ``(B, k)``.
 
     Plant, controller and the closed-form ZOH terms (:func:`_zoh_terms`), computed once per
     vertex and reused for every T of a scan or bisection. ``G_f`` is the column through which
     the normal error ``c_e p = nᵀe`` enters the force feedback: ``K_f = G_f c_e``
     (:func:`_controller`), so ``G_f = K_f c_eᵀ`` since ``c_e c_eᵀ = nᵀn = 1``.
+
+    With an analog filter (``sensor.filter = "analog"``) its state ``x_a`` joins the plant,
+    ``ẋ_a = A_f x_a + B_f c_e p`` (it filters the normal force error, k c_e p, over k), and
+    the sampler reads ``r = C_f x_a`` (``c_r``) instead of ``c_e p``; the ZOH then discretises
+    plant and filter together (``expm``). Otherwise ``c_r = c_e``.
     """
     A, Bp, ce = _plant(B, stiffness, n)
     Kp, Ks, Kf = _controller(gains, stiffness, n)
-    return A, Bp, ce, Kp, Ks, Kf @ ce.T, _zoh_terms(A, Bp)
+    Gf = Kf @ ce.T
+    ss = filter_state_space(sensor) if _is_analog(sensor) else None
+    if ss is None:
+        return A, Bp, ce, ce, Kp, Ks, Gf, _zoh_terms(A, Bp)
+    Af, Bf, Cf = ss
+    na = Af.shape[0]
+    Aa = np.zeros((6 + na, 6 + na))
+    Aa[:6, :6] = A
+    Aa[6:, :6] = Bf @ ce
+    Aa[6:, 6:] = Af
+    Ba = np.zeros((6 + na, Bp.shape[1]))
+    Ba[:6] = Bp
+    cea = np.zeros((1, 6 + na))
+    cea[0, :6] = ce[0]
+    cra = np.zeros((1, 6 + na))
+    cra[0, 6:] = Cf[0]
+    Kpa = np.zeros((Kp.shape[0], 6 + na))
+    Kpa[:, :6] = Kp
+    return Aa, Ba, cea, cra, Kpa, Ks, Gf, None
 
 
 def _closed_loop_at(
@@ -400,40 +465,51 @@ def _closed_loop_at(
 ) -> np.ndarray:
     """``A_cl`` (module docstring) from :func:`_loop` at period ``t`` (s, already checked).
 
-    ``chain`` is :func:`sensor_chain` at ``t`` (the sensor state ``s``; for an ideal sensor,
-    no state and ``D = 1``). With a force sensor the controller sees the measured
-    normal error ``μ = C s + D c_e p`` instead of ``c_e p = nᵀe`` (the normal force error
-    over k): ``w = K_p p + K_σ σ + G_f (μ − c_e p)``, ``σ⁺ = σ + t μ``,
-    ``s⁺ = A_s s + B_s c_e p``. An ideal sensor (no state, ``D = 1``) gives the loop of the
-    module docstring exactly. State ``(p, σ, s)``, then ``w_{j-1}`` with ``delay``.
+    ``chain`` is :func:`sensor_chain` at ``t`` (the discrete sensor state ``s``; for an ideal
+    sensor, no state and ``D = 1``). The controller sees the measured normal error
+    ``μ = C s + D c_r p`` instead of ``c_e p = nᵀe`` (the normal force error over k; ``c_r``
+    reads the analog filter's output when there is one, else ``c_r = c_e``):
+    ``w = K_p p + K_σ σ + G_f (μ − c_e p)``, ``σ⁺ = σ + t μ``, ``s⁺ = A_s s + B_s c_r p``. An
+    ideal sensor (no state, ``D = 1``) gives the loop of the module docstring exactly. State
+    ``(p, σ, s)`` (``p`` with the analog filter's state), then ``w_{j-1}`` with ``delay``
+    (the computation delay: the command of sample j is applied over ``[t_{j+1}, t_{j+2})``).
     """
-    A, Bp, ce, Kp, Ks, Gf, terms = loop
+    A, Bp, ce, cr, Kp, Ks, Gf, terms = loop
     if terms is not None:
         Phi, Gam = _zoh_at(terms, t)
     else:
         Phi, Gam = discretize(A, Bp, t)
     As, Bs, Cs, Ds = chain
+    npl = A.shape[0]
     ns, d = As.shape[0], float(Ds[0, 0])
-    m = 7 + ns  # (p, σ, s)
+    m = npl + 1 + ns  # (p, σ, s)
     W = np.empty((3, m))  # w = W (p, σ, s)
-    W[:, :6] = Kp if d == 1.0 else Kp + (d - 1.0) * Gf @ ce  # the (D − 1) term is 0 at D = 1
-    W[:, 6:7] = Ks
-    W[:, 7:] = Gf @ Cs
+    W[:, :npl] = Kp + Gf @ (d * cr - ce)  # 0 for an ideal sensor (d = 1, c_r = c_e)
+    W[:, npl:npl + 1] = Ks
+    W[:, npl + 1:] = Gf @ Cs
     Acl = np.zeros((m + 3, m + 3) if delay else (m, m))
     if delay:
-        Acl[:6, :6] = Phi
-        Acl[:6, m:] = Gam
+        Acl[:npl, :npl] = Phi
+        Acl[:npl, m:] = Gam
         Acl[m:, :m] = W
     else:
-        Acl[:6, :m] = Gam @ W
-        Acl[:6, :6] += Phi
-    Acl[6, :6] = (t * d) * ce[0]
-    Acl[6, 6] = 1.0
-    Acl[6, 7:m] = t * Cs[0]
+        Acl[:npl, :m] = Gam @ W
+        Acl[:npl, :npl] += Phi
+    Acl[npl, :npl] = (t * d) * cr[0]
+    Acl[npl, npl] = 1.0
+    Acl[npl, npl + 1:m] = t * Cs[0]
     if ns:
-        Acl[7:m, :6] = Bs @ ce
-        Acl[7:m, 7:m] = As
+        Acl[npl + 1:m, :npl] = Bs @ cr
+        Acl[npl + 1:m, npl + 1:m] = As
     return Acl
+
+
+def _parts(loop: DigitalLoop | None, sensor: Any, delay: bool) -> tuple[Any, bool]:
+    """``(sensor, computation delay)`` of a call: from ``loop`` when given (the one
+    specification of the digital loop), else the ``sensor=``/``delay=`` arguments."""
+    if loop is not None:
+        return loop.sensor, loop.delay
+    return sensor, bool(delay)
 
 
 def discrete_closed_loop(
@@ -445,6 +521,7 @@ def discrete_closed_loop(
     delay: bool = False,
     normal: Any = (0.0, 0.0, 1.0),
     sensor: Any = None,
+    loop: DigitalLoop | None = None,
 ) -> np.ndarray:
     """The sampled-data closed-loop matrix ``A_cl`` (module docstring), sensor in the loop.
 
@@ -468,16 +545,21 @@ def discrete_closed_loop(
         Unit normal n.
     sensor : SensorSpec, optional
         Filter and delay of the force signal (None: ideal).
+    loop : DigitalLoop, optional
+        The digital loop (sensor and computation delay); given, it replaces ``sensor`` and
+        ``delay`` (T stays the argument's).
 
     Returns
     -------
     ndarray
-        (7, 7) on ``(ẋ, e, σ)``, or (10, 10) on ``(ẋ, e, σ, w_{j-1})`` with ``delay``; a
-        sensor adds its ``d + filter order`` states after σ.
+        (7, 7) on ``(ẋ, e, σ)``, or (10, 10) on ``(ẋ, e, σ, w_{j-1})`` with ``delay``; an
+        analog filter adds its order's states after e, a sensor's delay line and digital
+        filter their ``d + order`` states after σ.
     """
     t = _period(T)
     n = unit_normal(normal)
-    return _closed_loop_at(_loop(gains, B, stiffness, n), t, bool(delay), sensor_chain(sensor, t))
+    sensor, delay = _parts(loop, sensor, delay)
+    return _closed_loop_at(_loop(gains, B, stiffness, n, sensor), t, bool(delay), sensor_chain(sensor, t))
 
 
 def spectral_radius(
@@ -489,6 +571,7 @@ def spectral_radius(
     delay: bool = False,
     normal: Any = (0.0, 0.0, 1.0),
     sensor: Any = None,
+    loop: DigitalLoop | None = None,
 ) -> float:
     """Spectral radius of :func:`discrete_closed_loop` (stable iff < 1).
 
@@ -513,7 +596,8 @@ def spectral_radius(
     -------
     float
     """
-    A = discrete_closed_loop(gains, B, stiffness, T, delay=delay, normal=normal, sensor=sensor)
+    A = discrete_closed_loop(gains, B, stiffness, T, delay=delay, normal=normal, sensor=sensor,
+                             loop=loop)
     return float(np.max(np.abs(np.linalg.eigvals(A))))
 
 
@@ -565,6 +649,14 @@ class SampledVerdict:
         stood in for it.
     sensor : SensorSpec or None
         The force sensor (filter, delay) in the loop; None: ideal.
+    method : str
+        How the points were chosen ("" : the (β, k) grid of :func:`sampled_verdict`; tune's
+        constraint: the stiffness scan of :func:`lyapforce.analysis.stiffness.k_max_sampled`).
+    first_loss : (float, float) or None
+        The bracket ``(last stable k, first unstable k)`` of the scan, N/m (None: no loss found
+        or not a scan).
+    loop : DigitalLoop or None
+        The digital loop the verdict is of.
     """
 
     stable: bool
@@ -576,6 +668,9 @@ class SampledVerdict:
     samples: int
     lambda_min_assumed: bool = False
     sensor: Any = None
+    method: str = ""
+    first_loss: tuple[float | None, float] | None = None
+    loop: Any = None
 
 
 def _verdict_over(
@@ -619,6 +714,7 @@ def sampled_verdict(
     n_grid: int = 3,
     normal: Any = None,
     sensor: Any = None,
+    loop: DigitalLoop | None = None,
 ) -> SampledVerdict:
     """Stability of the sampled-data loop at period T over the polytope.
 
@@ -648,9 +744,10 @@ def sampled_verdict(
     SampledVerdict
     """
     t = _period(T)
+    sensor, delay = _parts(loop, sensor, delay)
     n = unit_normal(normal, stiffness)
     pts = _samples(bounds, stiffness, n, vertices, n_grid)
-    loops = [_loop(gains, B, k, n) for B, k in pts]
+    loops = [_loop(gains, B, k, n, sensor) for B, k in pts]
     return _verdict_over(loops, pts, bounds, t, bool(delay), sensor)
 
 
@@ -663,6 +760,7 @@ def verdict_in_stiffness(
     n_grid: int = 3,
     normal: Any = None,
     sensor: Any = None,
+    loop: DigitalLoop | None = None,
 ) -> Callable[[float], SampledVerdict]:
     """:func:`sampled_verdict` at a single stiffness, as a function of that stiffness.
 
@@ -681,13 +779,15 @@ def verdict_in_stiffness(
         ``k -> SampledVerdict``, k in N/m.
     """
     t = _period(T)
+    sensor, delay = _parts(loop, sensor, delay)
     n = unit_normal(normal, None)
     inertias = [B for B, _ in _samples(bounds, 1.0, n, "isotropic", n_grid)]
 
     def at(k: float) -> SampledVerdict:
         kk = float(k)
         pts = [(B, kk) for B in inertias]
-        return _verdict_over([_loop(gains, B, kk, n) for B in inertias], pts, bounds, t, bool(delay), sensor)
+        return _verdict_over([_loop(gains, B, kk, n, sensor) for B in inertias], pts, bounds, t,
+                             bool(delay), sensor)
 
     return at
 
@@ -736,6 +836,7 @@ def max_sample_period(
     rtol: float = SAMPLED_BISECTION_RTOL,
     sensor: Any = None,
     ratio: float = SCAN_RATIO,
+    loop: DigitalLoop | None = None,
 ) -> SamplePeriodLimit:
     """The largest T for which :func:`sampled_verdict` is stable, by scan and bisection.
 
@@ -771,18 +872,25 @@ def max_sample_period(
         Force sensor filter and delay in the loop.
     ratio : float
         Ratio of the geometric scan (> 1).
+    loop : DigitalLoop, optional
+        The digital loop whose sensor chain and computation delay are kept while T is
+        scanned (the delay stays in samples); given, it replaces ``sensor`` and ``delay``.
+        A filter's cut-off caps the scan below its Nyquist period ``1/(2 f_c)``.
 
     Returns
     -------
     SamplePeriodLimit
     """
+    sensor, delay = _parts(loop, sensor, delay)
+    if sensor is not None and sensor.cutoff_hz is not None:
+        t_max = min(float(t_max), 0.5 / float(sensor.cutoff_hz) * (1.0 - 1e-9))
     lo_t, hi_t = _period(t_min), _period(t_max)
     if lo_t >= hi_t:
         raise SpecError("t_min", f"t_min = {lo_t!r} must be below t_max = {hi_t!r}.")
 
     n = unit_normal(normal, stiffness)
     pts = _samples(bounds, stiffness, n, vertices, n_grid)
-    loops = [_loop(gains, B, k, n) for B, k in pts]  # once: only T changes below
+    loops = [_loop(gains, B, k, n, sensor) for B, k in pts]  # once: only T changes below
 
     def verdict(t: float) -> SampledVerdict:
         return _verdict_over(loops, pts, bounds, _period(t), bool(delay), sensor)
@@ -804,169 +912,6 @@ def max_sample_period(
     if bad is None:
         return SamplePeriodLimit(good, good_v, None, bool(delay), (good, good), how)
     return SamplePeriodLimit(good, good_v, bad_v, bool(delay), (good, bad), how)
-
-
-@dataclass(frozen=True)
-class SamplePeriodConstraint:
-    """A sample-period requirement that ``tune`` can apply to its candidate gains.
-
-    Attributes
-    ----------
-    sample_period : float
-        T, s.
-    bounds : PlantBounds
-        λ_m, λ_M, kg.
-    stiffness : (float, float)
-        ``(k_min, k_max)``, N/m.
-    delay : bool
-        One-sample delay.
-    vertices : str
-        ``"isotropic"`` or ``"aligned"``.
-    normal : (float, float, float)
-        Plane normal.
-    sensor : SensorSpec or None
-        Filter and delay of the force sensor in the loop (None: ideal).
-    """
-
-    sample_period: float
-    bounds: PlantBounds
-    stiffness: tuple[float, float]
-    delay: bool = False
-    vertices: str = "isotropic"
-    normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    sensor: Any = None
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "sample_period", _period(self.sample_period))
-        object.__setattr__(self, "stiffness", stiffness_range(self.stiffness))
-
-    @classmethod
-    def from_problem(
-        cls,
-        problem: Problem,
-        bounds: PlantBounds | None = None,
-        *,
-        delay: bool = False,
-        with_sensor: bool = False,
-    ) -> SamplePeriodConstraint:
-        """Build from a problem: its ``simulation.sample_period`` and environment.
-
-        Parameters
-        ----------
-        problem : Problem
-            Gives T (``simulation.sample_period``, > 0), the stiffness range, n and the sensor.
-        bounds : PlantBounds, optional
-            Plant bounds; default ``problem.bounds``.
-        delay : bool
-            One-sample delay.
-        with_sensor : bool
-            Put the problem's ``[sensor]`` (filter, delay) in the loop.
-
-        Returns
-        -------
-        SamplePeriodConstraint
-        """
-        b = bounds if bounds is not None else problem.bounds
-        if b is None:
-            raise SpecError("bounds", "the sample-period constraint needs plant bounds (λ_m, λ_M).")
-        T = problem.simulation.sample_period
-        if T <= 0:
-            raise SpecError(
-                "simulation.sample_period", "is 0 (continuous time): no sampled-data constraint."
-            )
-        env = problem.environment
-        sensor = problem.sensor if with_sensor else None
-        return cls(T, b, (env.stiffness_min, env.stiffness_max), delay, "isotropic", env.normal,
-                   sensor)
-
-    def verdict(self, gains: Gains) -> SampledVerdict:
-        """:func:`sampled_verdict` at this constraint's T (with its sensor).
-
-        Parameters
-        ----------
-        gains : Gains
-            Candidate gains.
-
-        Returns
-        -------
-        SampledVerdict
-        """
-        return sampled_verdict(
-            gains,
-            self.bounds,
-            self.stiffness,
-            self.sample_period,
-            delay=self.delay,
-            vertices=self.vertices,  # type: ignore[arg-type]
-            normal=self.normal,
-            sensor=self.sensor,
-        )
-
-    def margin(self, gains: Gains) -> float:
-        """``1 - spectral radius``: positive when the gains meet the constraint.
-
-        Parameters
-        ----------
-        gains : Gains
-            Candidate gains.
-
-        Returns
-        -------
-        float
-        """
-        return 1.0 - self.verdict(gains).spectral_radius
-
-    def satisfied(self, gains: Gains) -> bool:
-        """Whether the sampled-data loop is stable at T for these gains.
-
-        Parameters
-        ----------
-        gains : Gains
-            Candidate gains.
-
-        Returns
-        -------
-        bool
-        """
-        return self.verdict(gains).stable
-
-    def largest_kf(self, gains: Gains, *, rtol: float = 1e-3) -> float | None:
-        """Largest ``k_F <= gains.kf`` (others fixed) meeting the constraint, or None.
-
-        Measured on the default problem, ``k_F`` is the gain that sets T_max most
-        (T_max falls roughly like ``1/(1 + k_F)``: the contact mode
-        ``β s² + k_D s + (1 + k_F) k`` speeds up), while raising k_D *raises* T_max. So
-        lowering ``limits.kf.max`` is the natural response when tune's gains fail.
-
-        Parameters
-        ----------
-        gains : Gains
-            Candidate gains.
-        rtol : float
-            Resolution on k_F relative to ``gains.kf`` (absolute when ``gains.kf = 0``).
-
-        Returns
-        -------
-        float or None
-            ``gains.kf`` when it already satisfies the constraint; None when even
-            ``k_F = 0`` fails.
-        """
-        if self.satisfied(gains):
-            return gains.kf
-
-        def with_kf(v: float) -> Gains:
-            return Gains(gains.kp, gains.kd, v, gains.ki)
-
-        if not self.satisfied(with_kf(0.0)):
-            return None
-        lo, hi = 0.0, gains.kf
-        while hi - lo > rtol * max(gains.kf, 1.0):
-            mid = 0.5 * (lo + hi)
-            if self.satisfied(with_kf(mid)):
-                lo = mid
-            else:
-                hi = mid
-        return lo
 
 
 #: The names the envelope work gave the sensor loop and its verdict: :func:`discrete_closed_loop`

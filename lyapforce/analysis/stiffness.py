@@ -10,20 +10,23 @@ the Nyquist-band check. Both are read by the envelope (:mod:`lyapforce.gains.env
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from lyapforce.analysis.closedloop import inertia_range, routh_stiffness_limit
+from lyapforce.analysis.digital_loop import DigitalLoop
 from lyapforce.analysis.sampled import (
+    SampledVerdict,
     discretize,
     nyquist_band_stiffness,
     plant_matrices,
     verdict_in_stiffness,
 )
 from lyapforce.analysis.scan import SCAN_RATIO, first_loss, scan_method
-from lyapforce.spec import Gains, PlantBounds, SensorSpec
+from lyapforce.errors import SpecError
+from lyapforce.spec import Gains, PlantBounds, Problem, SensorSpec
 from lyapforce.status import EnvelopeStatus
 from lyapforce.tolerances import SAMPLED_BISECTION_RTOL
 
@@ -32,6 +35,7 @@ __all__ = [
     "k_max_continuous",
     "SampledStiffnessLimit",
     "k_max_sampled",
+    "SamplePeriodConstraint",
 ]
 
 
@@ -73,6 +77,9 @@ def k_max_continuous(gains: Gains, bounds: PlantBounds) -> float | None:
 class SampledStiffnessLimit:
     """The largest stiffness for which the digital loop is stable (sensor in the loop).
 
+    ``k_range`` is the range actually scanned (the problem's ``[k_min, k_max]`` for tune's
+    constraint, :data:`STIFFNESS_RANGE` for the envelope).
+
     Attributes
     ----------
     k_max : float or None
@@ -93,6 +100,14 @@ class SampledStiffnessLimit:
     method : str
         How it was found (:func:`lyapforce.analysis.scan.scan_method`): the first loss on a geometric
         scan, so a band of instability narrower than the scan's ratio can be missed.
+    k_range : (float, float)
+        The stiffness range scanned, N/m.
+    spectral_radius_max : float or None
+        The largest spectral radius met on the scan (up to and including the first loss).
+    worst_k : float or None
+        The stiffness (N/m) of ``spectral_radius_max``.
+    points : int
+        Stiffnesses evaluated (each at every β of ``betas``).
     """
 
     k_max: float | None
@@ -103,6 +118,10 @@ class SampledStiffnessLimit:
     spectral_radius_above: float | None
     betas: tuple[float, ...]
     method: str = ""
+    k_range: tuple[float, float] = STIFFNESS_RANGE
+    spectral_radius_max: float | None = None
+    worst_k: float | None = None
+    points: int = 0
 
 
 def k_max_sampled(
@@ -115,6 +134,7 @@ def k_max_sampled(
     k_range: tuple[float, float] = STIFFNESS_RANGE,
     rtol: float = SAMPLED_BISECTION_RTOL,
     ratio: float = SCAN_RATIO,
+    loop: DigitalLoop | None = None,
 ) -> SampledStiffnessLimit:
     """Largest k for which the digital loop at T (filter, delay, ZOH) is stable over β.
 
@@ -146,37 +166,255 @@ def k_max_sampled(
         Relative width of the final bracket.
     ratio : float
         Ratio of the geometric scan (> 1).
+    loop : DigitalLoop, optional
+        The digital loop (:class:`lyapforce.analysis.digital_loop.DigitalLoop`: its T, sensor
+        chain and computation delay); given, it replaces ``T`` and ``sensor``.
 
     Returns
     -------
     SampledStiffnessLimit
     """
+    delay = False
+    if loop is not None:
+        T, sensor, delay = loop.sample_period, loop.sensor, loop.delay
     lam_min, lam_max, _ = inertia_range(bounds)
     betas = np.unique(np.geomspace(lam_min, lam_max, max(int(n_beta), 2)))
     bt = tuple(float(b) for b in betas)
     how = scan_method(ratio)
     if T <= 0:
         return SampledStiffnessLimit(None, EnvelopeStatus.NOT_APPLICABLE, 0.0, (0.0, 0.0), None,
-                                     None, bt, how)
+                                     None, bt, how, tuple(map(float, k_range)))
     lo_k, hi_k = float(k_range[0]), float(k_range[1])
 
-    verdict = verdict_in_stiffness(gains, bounds, T, sensor=sensor, n_grid=n_beta)
+    verdict = verdict_in_stiffness(gains, bounds, T, sensor=sensor, delay=delay, n_grid=n_beta)
+
+    seen = {"r": -1.0, "k": None, "n": 0}
 
     def stable(k: float) -> tuple[bool, tuple[float, float]]:
         v = verdict(k)
+        seen["n"] += 1
+        if v.spectral_radius > seen["r"]:
+            seen["r"], seen["k"] = v.spectral_radius, float(k)
         return v.stable, (v.spectral_radius, v.worst_B[0][0])
 
     bands = (nyquist_band_stiffness(gains.kd, b, T) for b in bt)
     extra = [math.sqrt(lo * hi) for lo, hi in (b for b in bands if b is not None)]
     good, _, bad, bad_info = first_loss(stable, lo_k, hi_k, rtol, ratio=ratio, extra=extra)
+    kr = (lo_k, hi_k)
+    tail = (kr, float(seen["r"]), seen["k"], int(seen["n"]))
     if bad is None:
         return SampledStiffnessLimit(None, EnvelopeStatus.STABLE_OVER_RANGE, T, (good, good), None,
-                                     None, bt, how)
+                                     None, bt, how, *tail)
     bad_r, bad_b = bad_info
     if good is None:
         return SampledStiffnessLimit(0.0, EnvelopeStatus.UNSTABLE, T, (0.0, lo_k), bad_b, bad_r, bt,
-                                     how)
-    return SampledStiffnessLimit(good, EnvelopeStatus.BOUNDED, T, (good, bad), bad_b, bad_r, bt, how)
+                                     how, *tail)
+    return SampledStiffnessLimit(good, EnvelopeStatus.BOUNDED, T, (good, bad), bad_b, bad_r, bt, how,
+                                 *tail)
+
+
+# --------------------------------------------------------------------------- tune's constraint
+@dataclass(frozen=True)
+class SamplePeriodConstraint:
+    """A sample-period requirement that ``tune`` applies to its candidate gains.
+
+    The requirement "the digital loop at T is stable for every (β, k) of the problem" is
+    answered by the same search as the envelope's stiffest safe surface: :func:`k_max_sampled`
+    over the problem's own ``[k_min, k_max]`` (a first-loss geometric scan in k with the
+    Nyquist-band check, at each of ``n_beta`` geometric β in ``[λ_m, λ_M]``). The constraint
+    holds when that scan finds no loss of stability in the range — evidence of a *scan*, not a
+    proof for every point in between.
+
+    Attributes
+    ----------
+    sample_period : float
+        T, s.
+    bounds : PlantBounds
+        λ_m, λ_M, kg.
+    stiffness : (float, float)
+        ``(k_min, k_max)``, N/m.
+    delay : bool
+        One-sample computation delay (ignored when ``loop`` is given).
+    vertices : str
+        ``"isotropic"`` (the scan's β = βI).
+    normal : (float, float, float)
+        Plane normal.
+    sensor : SensorSpec or None
+        Filter and delay of the force sensor (ignored when ``loop`` is given).
+    loop : DigitalLoop, optional
+        The problem's digital loop; built from ``sample_period``, ``sensor``, ``delay`` when
+        left out.
+    n_beta : int
+        Inertias of the scan (as :func:`k_max_sampled`).
+    """
+
+    sample_period: float
+    bounds: PlantBounds
+    stiffness: tuple[float, float]
+    delay: bool = False
+    vertices: str = "isotropic"
+    normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    sensor: Any = None
+    loop: Any = None
+    n_beta: int = 5
+
+    def __post_init__(self) -> None:
+        from lyapforce.analysis.closedloop import stiffness_range
+        from lyapforce.analysis.sampled import _period
+
+        object.__setattr__(self, "sample_period", _period(self.sample_period))
+        object.__setattr__(self, "stiffness", stiffness_range(self.stiffness))
+        if self.vertices != "isotropic":
+            raise SpecError("vertices", f"the stiffness scan takes isotropic β only, got {self.vertices!r}.")
+        if self.loop is None:
+            object.__setattr__(self, "loop", DigitalLoop.of(self.sample_period, self.sensor, self.delay))
+        else:
+            object.__setattr__(self, "sensor", self.loop.sensor)
+            object.__setattr__(self, "delay", self.loop.delay)
+            object.__setattr__(self, "sample_period", self.loop.sample_period)
+
+    @classmethod
+    def from_problem(
+        cls,
+        problem: Problem,
+        bounds: PlantBounds | None = None,
+        *,
+        delay: bool | None = None,
+        with_sensor: bool = True,
+    ) -> SamplePeriodConstraint:
+        """Build from a problem: its digital loop (T, ``[sensor]``, computation delay) and range.
+
+        Parameters
+        ----------
+        problem : Problem
+            Gives T (``simulation.sample_period``, > 0), the stiffness range, n, the sensor and
+            ``controller.computation_delay``.
+        bounds : PlantBounds, optional
+            Plant bounds; default ``problem.bounds``.
+        delay : bool, optional
+            Override the problem's computation delay.
+        with_sensor : bool
+            Put the problem's ``[sensor]`` in the loop (default; False: an ideal sensor).
+
+        Returns
+        -------
+        SamplePeriodConstraint
+        """
+        b = bounds if bounds is not None else problem.bounds
+        if b is None:
+            raise SpecError("bounds", "the sample-period constraint needs plant bounds (λ_m, λ_M).")
+        T = problem.simulation.sample_period
+        if T <= 0:
+            raise SpecError(
+                "simulation.sample_period", "is 0 (continuous time): no sampled-data constraint."
+            )
+        loop = DigitalLoop.from_problem(problem, sensor=None if with_sensor else SensorSpec())
+        if delay is not None:
+            loop = replace(loop, computation_delay=int(bool(delay)))
+        env = problem.environment
+        return cls(T, b, (env.stiffness_min, env.stiffness_max), loop.delay, "isotropic",
+                   env.normal, loop.sensor, loop)
+
+    def limit(self, gains: Gains) -> SampledStiffnessLimit:
+        """:func:`k_max_sampled` of ``gains`` over this constraint's ``[k_min, k_max]``.
+
+        Parameters
+        ----------
+        gains : Gains
+            Candidate gains.
+
+        Returns
+        -------
+        SampledStiffnessLimit
+        """
+        return k_max_sampled(gains, self.bounds, self.sample_period, loop=self.loop,
+                             n_beta=self.n_beta, k_range=self.stiffness)
+
+    def verdict(self, gains: Gains) -> SampledVerdict:
+        """The constraint's verdict: stable iff the scan of :meth:`limit` finds no loss.
+
+        ``spectral_radius`` is the largest met on the scan (at the first loss when there is
+        one), ``samples`` the (β, k) points evaluated, ``method`` says it was a scan and
+        ``first_loss`` gives the stiffness where stability is first lost (None: none found).
+
+        Parameters
+        ----------
+        gains : Gains
+            Candidate gains.
+
+        Returns
+        -------
+        SampledVerdict
+        """
+        lim = self.limit(gains)
+        stable = lim.status is EnvelopeStatus.STABLE_OVER_RANGE
+        if stable:
+            r, k = lim.spectral_radius_max, lim.worst_k
+            beta = None
+        else:
+            r, k, beta = lim.spectral_radius_above, lim.bracket[1], lim.worst_beta
+        b = float(beta) if beta is not None else float(lim.betas[-1])
+        return SampledVerdict(
+            stable=bool(stable),
+            spectral_radius=float(r if r is not None else math.inf),
+            worst_B=tuple(tuple(b if i == j else 0.0 for j in range(3)) for i in range(3)),
+            worst_k=float(k if k is not None else self.stiffness[0]),
+            sample_period=self.sample_period,
+            delay=self.loop.delay,
+            samples=lim.points * len(lim.betas),
+            lambda_min_assumed=inertia_range(self.bounds).assumed,
+            sensor=self.loop.sensor,
+            method=("scan in k over [" + f"{self.stiffness[0]:.4g}, {self.stiffness[1]:.4g}] N/m at "
+                    f"{len(lim.betas)} β in [λ_m, λ_M]: " + lim.method),
+            first_loss=None if stable else (lim.k_max, lim.bracket[1]),
+            loop=self.loop,
+        )
+
+    def margin(self, gains: Gains) -> float:
+        """``1 - spectral radius`` of :meth:`verdict` (positive when the constraint holds)."""
+        return 1.0 - self.verdict(gains).spectral_radius
+
+    def satisfied(self, gains: Gains) -> bool:
+        """Whether the scan of :meth:`verdict` finds the loop stable over the whole range."""
+        return self.verdict(gains).stable
+
+    def largest_kf(self, gains: Gains, *, rtol: float = 1e-3) -> float | None:
+        """Largest ``k_F <= gains.kf`` (others fixed) meeting the constraint, or None.
+
+        Measured on the default problem, ``k_F`` is the gain that sets T_max most
+        (T_max falls roughly like ``1/(1 + k_F)``: the contact mode
+        ``β s² + k_D s + (1 + k_F) k`` speeds up), while raising k_D *raises* T_max. So
+        lowering ``limits.kf.max`` is the natural response when tune's gains fail.
+
+        Parameters
+        ----------
+        gains : Gains
+            Candidate gains.
+        rtol : float
+            Resolution on k_F relative to ``gains.kf`` (absolute when ``gains.kf = 0``).
+
+        Returns
+        -------
+        float or None
+            ``gains.kf`` when it already satisfies the constraint; None when even
+            ``k_F = 0`` fails.
+        """
+        if self.satisfied(gains):
+            return gains.kf
+
+        def with_kf(v: float) -> Gains:
+            return Gains(gains.kp, gains.kd, v, gains.ki)
+
+        if not self.satisfied(with_kf(0.0)):
+            return None
+        lo, hi = 0.0, gains.kf
+        while hi - lo > rtol * max(gains.kf, 1.0):
+            mid = 0.5 * (lo + hi)
+            if self.satisfied(with_kf(mid)):
+                lo = mid
+            else:
+                hi = mid
+        return lo
 
 
 # --------------------------------------------------------------------------- the approach

@@ -58,6 +58,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from lyapforce.analysis.closedloop import inertia_range, stiffness_range
+from lyapforce.analysis.digital_loop import DigitalLoop
 from lyapforce.analysis.stiffness import (
     STIFFNESS_RANGE,
     SampledStiffnessLimit,
@@ -75,7 +76,7 @@ from lyapforce.simulation.approach import (
     confirm_approach,
     impact_map,
 )
-from lyapforce.spec import ControllerSpec, Gains, Problem, SensorSpec, to_dict
+from lyapforce.spec import ControllerSpec, Gains, IntegralVariant, Problem, SensorSpec, to_dict
 from lyapforce.status import EnvelopeStatus
 
 __all__ = [
@@ -191,15 +192,15 @@ class Envelope:
         """What loop ``k_max_sampled`` covers: ZOH at T, the force filter and delay given."""
         if self.sample_period <= 0:
             return "continuous-time controller: no digital loop"
-        s = self.sensor
-        filt = ("no force filter" if s.cutoff_hz is None else
-                f"a {s.cutoff_hz:g} Hz force filter of order {s.filter_order}"
-                + (f" (damping {s.damping:g})" if s.filter_order == 2 else ""))
-        dly = (f"a {s.delay_samples}-sample transport delay on the force signal"
-               if s.delay_samples else "no transport delay on the force signal")
-        return (f"the digital loop with zero-order hold at T = {self.sample_period * 1e3:g} ms, "
-                f"{filt} and {dly}; no computation/command delay (the command acts at the "
-                f"sample it is computed from); isotropic β in [λ_m, λ_M]")
+        lo, hi = self.k_max_sampled.k_range
+        return (f"{self.loop.describe()[:-1]}; isotropic β in [λ_m, λ_M]; k scanned over "
+                f"[{lo:.4g}, {hi:.4g}] N/m (first loss on the scan)")
+
+    @property
+    def loop(self) -> DigitalLoop:
+        """The digital loop of every digital figure of this envelope."""
+        return DigitalLoop(self.sample_period, self.sensor, self.controller.computation_delay,
+                           IntegralVariant(self.controller.integral), self.controller)
 
     @property
     def scope(self) -> Any:
@@ -224,7 +225,9 @@ class Envelope:
             "controller": to_dict(self.controller),
             "k_max_sampled_detail": {**to_dict(self.k_max_sampled),
                                      "status": self.k_max_sampled.status.value,
-                                     "scope": self.k_max_sampled_scope()},
+                                     "scope": self.k_max_sampled_scope(),
+                                     "k_scanned": list(self.k_max_sampled.k_range)},
+            "digital_loop": None if self.sample_period <= 0 else self.loop.document(),
             "approach": {**to_dict(self.approach), "status": self.approach.status.value,
                          "scope": self.approach_scope(),
                          "method": "exact response of the linearised normal loop (point mass "
@@ -288,7 +291,8 @@ def envelope(
         notes.append("λ_m was not given: a fraction of λ_M stands in for it.")
     notes.append("Controller: " + cs.free_space_note(float(problem.task.force)))
     kc = k_max_continuous(g, pb)
-    ks = k_max_sampled(g, pb, T, sensor=sensor)
+    loop = DigitalLoop.from_problem(problem) if T > 0 else None
+    ks = k_max_sampled(g, pb, T, loop=loop)
     run = _approach_loop(problem)
     if T <= 0:
         notes.append(f"continuous-time controller: the approach is analysed with a "
@@ -308,8 +312,15 @@ def envelope(
             f"equilibrium (12)-(13) needs ({i_eq:.4g} N s): the clamp stops the loop short of f_d."
         )
     if ks.status is EnvelopeStatus.BOUNDED and ks.k_max is not None and ks.k_max < krange[1]:
-        notes.append(f"the digital loop is unstable on the stiffest surfaces of the problem "
-                     f"(k_max = {krange[1]:g} N/m > {ks.k_max:.4g} N/m).")
+        if ks.k_max < krange[0]:
+            notes.append(f"the digital loop is unstable from below the problem's softest surface: "
+                         f"stability is first lost at k = {ks.k_max:.4g} N/m < k_min = "
+                         f"{krange[0]:g} N/m (first loss on the scan).")
+        else:
+            notes.append(f"the digital loop loses stability inside the problem's stiffness range: "
+                         f"first loss at k = {ks.k_max:.4g} N/m, within [{krange[0]:g}, "
+                         f"{krange[1]:g}] N/m (first loss on the scan; it may be stable again "
+                         f"above).")
     checks = confirm_approach(problem, g, approach) if confirm and T > 0 else ()
     if checks and not all(c.agrees for c in checks):
         notes.append("a nonlinear simulation disagrees with the linearised approach limit "

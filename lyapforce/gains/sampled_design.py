@@ -1,7 +1,7 @@
 """Gains tuned with the sampled-data loop at T as a constraint.
 
 :func:`tune_sampled` runs :func:`lyapforce.gains.synthesis.tune` and re-checks the result with
-:class:`lyapforce.analysis.sampled.SamplePeriodConstraint`, narrowing k_F when the loop at T
+:class:`lyapforce.analysis.stiffness.SamplePeriodConstraint`, narrowing k_F when the loop at T
 is unstable, for at most :data:`SAMPLED_TUNE_MAX_ROUNDS` rounds.
 """
 
@@ -11,7 +11,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from lyapforce.analysis.closedloop import StiffnessLike
-from lyapforce.analysis.sampled import SampledVerdict, SamplePeriodConstraint
+from lyapforce.analysis.sampled import SampledVerdict
+from lyapforce.analysis.stiffness import SamplePeriodConstraint
 from lyapforce.spec import PlantBounds
 
 __all__ = [

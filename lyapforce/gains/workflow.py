@@ -14,7 +14,7 @@ that they cannot disagree on them:
 3. **the sample-period rule**, stated once: when ``simulation.sample_period`` T > 0 the
    sampled-data loop at T is a design constraint for tuned gains
    (:func:`lyapforce.gains.sampled_design.tune_sampled`) and a check for given ones
-   (:meth:`lyapforce.analysis.sampled.SamplePeriodConstraint.verdict`), with the force sensor's filter
+   (:meth:`lyapforce.analysis.stiffness.SamplePeriodConstraint.verdict`), with the force sensor's filter
    and delay of ``[sensor]`` in the loop (``from_problem(..., with_sensor=True)``);
    T = 0 is continuous time;
 4. **the envelope requirement**: when ``design.max_force`` or ``design.approach_speed`` is set,
@@ -376,7 +376,7 @@ def design(
     constraint = None
     if constrained:
         # The loop at T includes the problem's [sensor] (filter, delay): a constraint too.
-        from lyapforce.analysis.sampled import SamplePeriodConstraint
+        from lyapforce.analysis.stiffness import SamplePeriodConstraint
 
         constraint = SamplePeriodConstraint.from_problem(problem, pb, with_sensor=True)
 

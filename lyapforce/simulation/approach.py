@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from lyapforce.analysis.closedloop import inertia_range
-from lyapforce.analysis.sampled import sensor_chain, spectral_radius
+from lyapforce.analysis.sampled import discretize, filter_state_space, sensor_chain, spectral_radius
 from lyapforce.analysis.stiffness import _normal_plant
 from lyapforce.errors import SpecError
 from lyapforce.spec import ControllerSpec, Gains, PlantBounds, Problem, to_dict
@@ -169,28 +169,49 @@ def approach_runs(
         raise SpecError("speed", "set-point speeds must be > 0 m/s.")
     As, Bs, Cs, Ds = sensor_chain(sensor, T)
     bs, cs_row, ds = Bs[:, 0], Cs[0], float(Ds[0, 0])
+    analog = filter_state_space(sensor) if (sensor is not None and getattr(sensor, "analog", False)) else None
+    na = 0 if analog is None else analog[0].shape[0]
+    nx = 2 + na  # (y, v) and the analog filter's state (its input: the force k y)
+
+    def contact_plant(bk: float, kk: float, t: float) -> tuple[np.ndarray, np.ndarray]:
+        P2, G2 = _normal_plant(bk, kk, t)
+        if analog is None:
+            return P2, G2
+        Af, Bf, _ = analog
+        A = np.zeros((nx, nx))
+        A[0, 1] = 1.0
+        A[1, 0] = -kk / bk
+        A[2:, 0] = Bf[:, 0] * kk
+        A[2:, 2:] = Af
+        Bc = np.zeros((nx, 1))
+        Bc[1, 0] = 1.0 / bk
+        P, G = discretize(A, Bc, t)
+        return P, G[:, 0]
+
     # Plants: one per distinct beta (free) and (beta, k) (contact).
     free_cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
     cont_cache: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
-    Pf = np.empty((nb, 2, 2))
-    Gf = np.empty((nb, 2))
-    Pc = np.empty((nb, 2, 2))
-    Gc = np.empty((nb, 2))
+    Pf = np.zeros((nb, nx, nx))
+    Gf = np.zeros((nb, nx))
+    Pc = np.empty((nb, nx, nx))
+    Gc = np.empty((nb, nx))
     for i in range(nb):
         bk, kk = float(b_arr[i]), float(k_arr[i])
         if bk not in free_cache:
             free_cache[bk] = _normal_plant(bk, 0.0, T)
         if (bk, kk) not in cont_cache:
-            cont_cache[(bk, kk)] = _normal_plant(bk, kk, T)
-        Pf[i], Gf[i] = free_cache[bk]
+            cont_cache[(bk, kk)] = contact_plant(bk, kk, T)
+        Pf[i, :2, :2], Gf[i, :2] = free_cache[bk]  # free flight: no force, the filter at rest
         Pc[i], Gc[i] = cont_cache[(bk, kk)]
     kp, kd, kf, ki = gains.kp, gains.kd, gains.kf, gains.ki
     variant, limit, thr = cs.integral, cs.integral_limit, cs.threshold(f_dn)
+    late = cs.computation_delay == 1
 
-    y = np.full(nb, -float(start_offset))
-    v = np.zeros(nb)
+    X = np.zeros((nb, nx))
+    X[:, 0] = -float(start_offset)
     integ = np.zeros(nb)
     S = np.zeros((nb, As.shape[0]))
+    w_prev: np.ndarray | None = None
     contact = np.zeros(nb, dtype=bool)
     done = np.zeros(nb, dtype=bool)
     peak = np.zeros(nb)
@@ -206,10 +227,18 @@ def approach_runs(
         active = ~done
         if not active.any():
             break
+        y, v = X[:, 0], X[:, 1]
         yr = np.minimum(-start_offset + v_arr * t, setpoint_depth)
-        r = np.where(contact, k_arr * y, 0.0)
+        # 1. sense: the force k y, or the analog filter's output (its state is 0 in free space)
+        if analog is None:
+            r = np.where(contact, k_arr * y, 0.0)
+        else:
+            r = X[:, 2:] @ analog[2][0]
+        # 2.-3. delay line and digital filter
         m = S @ cs_row + ds * r
+        # 4. command from the integral before its update
         w = -kd * v + kp * (yr - y) + f_dn + kf * (f_dn - m) + ki * integ
+        # 5. integral update
         dI = T * (f_dn - m)
         if variant == "always":
             integ = integ + dI
@@ -218,23 +247,29 @@ def approach_runs(
         else:
             integ = np.clip(integ + dI, -limit, limit)
         S = S @ As.T + np.outer(r, bs)
-        y_c = Pc[:, 0, 0] * y + Pc[:, 0, 1] * v + Gc[:, 0] * w
-        v_c = Pc[:, 1, 0] * y + Pc[:, 1, 1] * v + Gc[:, 1] * w
-        y_f = Pf[:, 0, 0] * y + Pf[:, 0, 1] * v + Gf[:, 0] * w
-        v_f = Pf[:, 1, 0] * y + Pf[:, 1, 1] * v + Gf[:, 1] * w
-        y_new = np.where(contact, y_c, y_f)
-        v_new = np.where(contact, v_c, v_f)
-        hit = active & ~contact & (y_f >= 0.0)
+        # 6. computation delay: the command of the previous sample is held (w_0 on the first)
+        if late:
+            w, w_prev = (w if w_prev is None else w_prev), w
+        # 7. plant over one period under the held command
+        X_c = np.einsum("nij,nj->ni", Pc, X) + Gc * w[:, None]
+        X_f = np.einsum("nij,nj->ni", Pf, X) + Gf * w[:, None]
+        X_new = np.where(contact[:, None], X_c, X_f)
+        hit = active & ~contact & (X_f[:, 0] >= 0.0)
         for i in np.nonzero(hit)[0]:
             a = w[i] / b_arr[i]
             # y + v τ + a τ²/2 = 0 on (0, T]: the first crossing of the free parabola.
             tau = _first_root(y[i], v[i], a, T)
             vi = v[i] + a * tau
-            P, G = _normal_plant(b_arr[i], k_arr[i], T - tau) if T - tau > 0 else (np.eye(2), np.zeros(2))
-            st = P @ np.array([0.0, vi]) + G * w[i]
-            y_new[i], v_new[i] = st
+            if T - tau > 0:
+                P, G = contact_plant(float(b_arr[i]), float(k_arr[i]), T - tau)
+            else:
+                P, G = np.eye(nx), np.zeros(nx)
+            x0 = np.zeros(nx)
+            x0[1] = vi
+            X_new[i] = P @ x0 + G * w[i]
             t_imp[i], v_imp[i], i_imp[i] = t + tau, vi, integ[i]
             t_end[i] = t + tau + settle
+        y_new = X_new[:, 0]
         # Contact runs (including those that just hit) after this step.
         was = contact & active
         lost |= was & (y_new < 0.0)
@@ -243,7 +278,7 @@ def approach_runs(
         peak = np.maximum(peak, pk)
         diverged = active & ~(np.abs(y_new) < _DIVERGED)
         peak[diverged] = np.inf
-        y, v = np.where(active, y_new, y), np.where(active, v_new, v)
+        X = np.where(active[:, None], X_new, X)
         done |= lost | diverged | (t + T >= t_end)
     return ApproachRuns(b_arr, k_arr, v_arr, peak, lost, contact, v_imp, i_imp, t_imp, max_force)
 
@@ -319,7 +354,7 @@ class ApproachLimit:
     start_offset: float = 0.0
 
 
-def _free_space_radius(gains: Gains, beta: float, T: float) -> float:
+def _free_space_radius(gains: Gains, beta: float, T: float, delay: bool = False) -> float:
     """Spectral radius of the normal channel before contact: the free mass β under sampled PD.
 
     In free space the measured force is 0, so the integral is an open-loop input whatever the
@@ -327,7 +362,12 @@ def _free_space_radius(gains: Gains, beta: float, T: float) -> float:
     with ``w = -k_P y - k_D v`` (the tangential channels are the same loop).
     """
     P, G = _normal_plant(beta, 0.0, T)
-    return float(np.max(np.abs(np.linalg.eigvals(P + np.outer(G, [-gains.kp, -gains.kd])))))
+    K = np.array([-gains.kp, -gains.kd])
+    if delay:  # the command of sample j held over [t_{j+1}, t_{j+2}): state (y, v, w_{j-1})
+        M = np.zeros((3, 3))
+        M[:2, :2], M[:2, 2], M[2, :2] = P, G, K
+        return float(np.max(np.abs(np.linalg.eigvals(M))))
+    return float(np.max(np.abs(np.linalg.eigvals(P + np.outer(G, K)))))
 
 
 def _grid(lo: float, hi: float, n: int) -> np.ndarray:
@@ -409,7 +449,7 @@ def approach_speed_max(
 
     scan = np.geomspace(speeds[0], speeds[1], n_scan)
     stable_below = 1.0 - SAMPLED_SPECTRAL_RTOL
-    free = [_free_space_radius(gains, float(b), T) for b in betas]
+    free = [_free_space_radius(gains, float(b), T, cs.computation_delay == 1) for b in betas]
     if max(free) >= stable_below:  # no speed can pass: say why, not what the runs show
         i = int(np.argmax(free))
         common = dict(integral=cs.integral, max_force=max_force, betas=tuple(map(float, betas)),
@@ -421,7 +461,8 @@ def approach_speed_max(
         return ApproachLimit(None, EnvelopeStatus.FAILS_SLOWEST, (0.0, float(scan[0])),
                              float(betas[i]), None, why, None, None, **common,
                              unstable_loop="free space")
-    radius = np.array([spectral_radius(gains, float(b), float(k), T, sensor=sensor)
+    radius = np.array([spectral_radius(gains, float(b), float(k), T, sensor=sensor,
+                                       delay=cs.computation_delay == 1)
                        for b, k in zip(BB, KK, strict=True)])
     res, ok = run(scan)
     scan_ok = tuple(bool(o) for o in ok)
