@@ -65,6 +65,7 @@ from lyapforce.analysis.conditions import (
     certified_region_grid,
     linearized_decay_rate,
 )
+from lyapforce.analysis.digital_loop import DigitalLoop
 from lyapforce.analysis.linear import (
     LinearizedVerdict,
     RegionComparison,
@@ -72,7 +73,6 @@ from lyapforce.analysis.linear import (
     region_comparison,
 )
 from lyapforce.analysis.polytopic import PolytopicCertificate, max_decay_rate
-from lyapforce.analysis.digital_loop import DigitalLoop
 from lyapforce.analysis.sampled import SamplePeriodLimit, max_sample_period
 from lyapforce.errors import LyapforceError, SpecError
 from lyapforce.gains.envelope import Envelope

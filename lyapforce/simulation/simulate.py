@@ -45,6 +45,7 @@ and (for choosing gains) :mod:`lyapforce.analysis.conditions`, :mod:`lyapforce.g
 
 from __future__ import annotations
 
+import collections
 import math
 import time
 from collections.abc import Callable
@@ -122,7 +123,11 @@ class SensorModel:
     damping : float
         ζ of the second-order filter.
     delay_samples : int
-        Transport delay of the force signal, samples (applied before the filter).
+        Transport delay of the force signal, samples (a shift register; applied before a
+        digital filter, after an analog one).
+    filter : {"digital", "analog"}
+        Where the filter acts (:class:`lyapforce.spec.SensorSpec`): on the samples, or in
+        continuous time on the contact force before the sampler (integrated with the plant).
     """
 
     noise_std: float = 0.0
@@ -131,6 +136,7 @@ class SensorModel:
     filter_order: int = 1
     damping: float = 0.7071067811865476
     delay_samples: int = 0
+    filter: str = "digital"
 
     def __post_init__(self) -> None:
         for name in ("noise_std", "filter_time_constant"):
@@ -138,8 +144,19 @@ class SensorModel:
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
                 raise SpecError(f"sensor.{name}", f"must be a finite number >= 0, got {v!r}.")
         # The filter order, damping and delay are validated as in the problem's [sensor].
-        SensorSpec(None, self.filter_order, self.damping, self.delay_samples)
+        SensorSpec(None, self.filter_order, self.damping, self.delay_samples, filter=self.filter)
         object.__setattr__(self, "delay_samples", int(self.delay_samples))
+
+    @property
+    def spec(self) -> SensorSpec:
+        """The same sensor as a :class:`lyapforce.spec.SensorSpec` (the digital loop's)."""
+        return SensorSpec(self.cutoff_hz, self.filter_order, self.damping, self.delay_samples,
+                          self.noise_std, self.filter)
+
+    @property
+    def analog(self) -> bool:
+        """Whether an analog filter acts before the sampler."""
+        return self.filter_time_constant > 0 and self.filter == "analog"
 
     @classmethod
     def from_spec(cls, spec: Any, seed: int = 0) -> SensorModel:
@@ -157,7 +174,8 @@ class SensorModel:
         SensorModel
         """
         tau = 0.0 if spec.cutoff_hz is None else 1.0 / (2.0 * math.pi * spec.cutoff_hz)
-        return cls(spec.noise_std, tau, seed, spec.filter_order, spec.damping, spec.delay_samples)
+        return cls(spec.noise_std, tau, seed, spec.filter_order, spec.damping, spec.delay_samples,
+                   spec.filter)
 
     @property
     def cutoff_hz(self) -> float | None:
@@ -742,7 +760,11 @@ def python_only_reason(sensor: SensorModel, controller_spec: Any) -> str | None:
         return f"a {sensor.delay_samples}-sample sensor delay"
     if sensor.filter_time_constant > 0 and sensor.filter_order != 1:
         return "a second-order sensor filter"
+    if sensor.analog:
+        return "an analog sensor filter"
     if controller_spec is not None:
+        if getattr(controller_spec, "computation_delay", 0):
+            return "a one-sample computation delay"
         if controller_spec.integral != "always":
             return f"the {controller_spec.integral!r} force integral"
         if controller_spec.approach_speed_limit is not None:
@@ -883,14 +905,23 @@ def _run_digital(
     zero = np.zeros(3)
     steps, i_switch, noise = _samples(setup, sensor, T, duration)
     h = T / substeps
-    chain = None
-    if sensor.filter_time_constant > 0 or sensor.delay_samples > 0:
-        from lyapforce.analysis.sampled import sensor_chain
+    # The digital loop's state-update convention (lyapforce.analysis.digital_loop): analog
+    # filter before the sampler, delay line, digital filter, command from the integral before
+    # its update, integral update, computation delay, hold.
+    from lyapforce.analysis.sampled import discretize, filter_state_space
 
-        As, Bs, Cs, Ds = sensor_chain(sensor, T)
-        # Start at the steady state of the first sample (the filter reads it at once).
-        s_ss = np.linalg.solve(np.eye(As.shape[0]) - As, Bs)[:, 0]
-        chain = (As, Bs[:, 0], Cs[0], float(Ds[0, 0]), s_ss)
+    ss = filter_state_space(sensor.spec) if sensor.filter_time_constant > 0 else None
+    analog = ss if sensor.analog else None
+    digital = None
+    if ss is not None and analog is None:
+        Pf, Gf = discretize(ss[0], ss[1], T)
+        digital = (Pf, Gf[:, 0], ss[2][0])
+    d = int(sensor.delay_samples)
+    line: collections.deque[Array] | None = None  # the delay line: grows linearly in d
+    Xd: Array | None = None  # digital filter state, one column per force component
+    Xa: Array | None = None  # analog filter state (continuous, integrated with the plant)
+    late = bool(getattr(cspec, "computation_delay", 0)) if cspec is not None else False
+    tau_held: Array | None = None
     variant = "always" if cspec is None else cspec.integral
     limit = None if cspec is None else cspec.integral_limit
     threshold = 0.0 if cspec is None else cspec.threshold(f_dn)
@@ -898,7 +929,6 @@ def _run_digital(
     rec = _Record()
     q, qd = setup.q0.copy(), setup.qd0.copy()
     integral = setup.integral0.copy()
-    S: Array | None = None  # sensor state, one column per force component
     x_d = setup.x_d0 if i_switch > 0 else setup.x_d1
     rk4 = integrator == "rk4"
     r2, v2max = tol.DIVERGENCE_DISTANCE**2, tol.DIVERGENCE_SPEED**2
@@ -919,14 +949,31 @@ def _run_digital(
         x, J, xdot, delta, f = _sense(kin, q, qd, n, c0, k, zero)
         if rec.diverges(t, x, xdot, x_inf, r2, v2max):
             break
-        fm = f if noise is None else f + noise[i]
-        if chain is not None:
-            As, bs, cs, ds, s_ss = chain
-            if S is None:
-                S = np.outer(s_ss, fm)
-            raw = fm
-            fm = cs @ S + ds * raw
-            S = As @ S + np.outer(bs, raw)
+        # 1. sense: the contact force, or the analog filter's output (started at rest: its
+        # steady state for the first force)
+        if analog is not None:
+            if Xa is None:
+                Xa = np.zeros((analog[0].shape[0], 3))
+                Xa[0] = f
+            fm = analog[2][0] @ Xa
+        else:
+            fm = f
+        if noise is not None:
+            fm = fm + noise[i]
+        # 2. delay line (before the first sample it holds the first sample)
+        if d:
+            if line is None:
+                line = collections.deque([fm] * d)
+            line.append(fm)
+            fm = line.popleft()
+        # 3. digital filter, updated with the current sample and read after the update
+        if digital is not None:
+            Pf, gf, cf = digital
+            if Xd is None:  # at rest: the steady state of the first sample
+                Xd = np.outer(np.linalg.solve(np.eye(Pf.shape[0]) - Pf, gf), fm)
+            Xd = Pf @ Xd + np.outer(gf, fm)
+            fm = cf @ Xd
+        # 4. command from the integral before its update
         tau = law(q, qd, x, J, xdot, fm, integral, x_d)
         rec.add(t, q, qd, x, J, xdot, f, fm, tau, integral, x_d)
         if i == steps:
@@ -942,7 +989,13 @@ def _run_digital(
             norm = float(np.linalg.norm(integral))
             if norm > limit:
                 integral = integral * (limit / norm)
-        # Plant over one period with tau held (zero-order hold).
+        # 6. computation delay: hold the previous sample's command (the first's on the first)
+        if late:
+            tau, tau_held = (tau if tau_held is None else tau_held), tau
+        # 7. plant over one period with tau held (zero-order hold).
+        if analog is not None:
+            q, qd, Xa = _analog_period(q, qd, Xa, tau, h, substeps, analog, kin, aba, n, c0, k)
+            continue
         for s in range(substeps):
             if rk4:
                 if s == 0:  # first stage at the sample: reuse the measured kinematics
@@ -966,6 +1019,39 @@ def _run_digital(
                 qd = qd + h * a1
                 q = q + h * qd
     return rec
+
+
+def _analog_period(q: Array, qd: Array, Xa: Array, tau: Array, h: float, substeps: int,
+                   analog: tuple[Array, Array, Array], kin: Any, aba: Any, n: Array, c0: float,
+                   k: float) -> tuple[Array, Array, Array]:
+    """One held period of the plant with the analog force filter integrated alongside (RK4).
+
+    The filter ``Ẋ = A_f X + B_f fᵀ`` (one column per force component) takes the contact force
+    ``f = k δ n`` of every stage, as the hardware filter does between samples.
+    """
+    Af, Bf, _ = analog
+    bf = Bf[:, 0]
+
+    def deriv(q: Array, qd: Array, X: Array) -> tuple[Array, Array]:
+        x, J = kin(q)
+        delta = float(n @ x) - c0
+        f = (k * delta) * n if delta > 0.0 else np.zeros(3)
+        tt = tau - J.T @ f if delta > 0.0 else tau
+        return aba(q, qd, tt), Af @ X + np.outer(bf, f)
+
+    for _ in range(substeps):
+        a1, x1 = deriv(q, qd, Xa)
+        v1 = qd
+        v2 = qd + 0.5 * h * a1
+        a2, x2 = deriv(q + 0.5 * h * v1, v2, Xa + 0.5 * h * x1)
+        v3 = qd + 0.5 * h * a2
+        a3, x3 = deriv(q + 0.5 * h * v2, v3, Xa + 0.5 * h * x2)
+        v4 = qd + h * a3
+        a4, x4 = deriv(q + h * v3, v4, Xa + h * x3)
+        q = q + (h / 6.0) * (v1 + 2.0 * (v2 + v3) + v4)
+        qd = qd + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
+        Xa = Xa + (h / 6.0) * (x1 + 2.0 * (x2 + x3) + x4)
+    return q, qd, Xa
 
 
 def _run_continuous(

@@ -1,0 +1,204 @@
+"""The one digital loop (issue 24): analog vs digital filter, computation delay, every figure
+from the same DigitalLoop, delays that grow linearly and are refused when longer than the run."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from lyapforce.analysis.digital_loop import DigitalLoop
+from lyapforce.analysis.sampled import MAX_ANALYSED_DELAY, max_sample_period, sensor_chain
+from lyapforce.analysis.stiffness import SamplePeriodConstraint, k_max_sampled
+from lyapforce.errors import SpecError
+from lyapforce.spec import ControllerSpec, Gains, PlantBounds, SensorSpec, problem_from_dict
+
+GAINS = Gains(400.0, 60.0, 1.0, 5.0)
+BOUNDS = PlantBounds(lambda_min=2.0, lambda_max=10.0, phi=0.0)
+T = 1e-3
+BETAS = np.geomspace(2.0, 10.0, 5)  # k_max_sampled's n_beta = 5
+
+
+def _radius_independent(g, beta, k, T, *, cutoff=None, analog=False, delay=False):
+    """The normal channel built here from physics, not from lyapforce's matrices.
+
+    Penetration y, speed v, point mass beta on the spring k: beta y'' = u - k y. The sensor's
+    analog filter x_a' = w_c (k y - x_a) runs in continuous time with the plant (its state is
+    ZOH-discretised together with it); a digital filter is its ZOH equivalent on the samples.
+    The law (16) along n, in deviations: u = -k_P y - k_D v - k_F m + k_I s, s+ = s - T m, with m
+    the measured force deviation. ``delay``: u_j is applied over [t_{j+1}, t_{j+2}).
+    """
+    wc = None if cutoff is None else 2 * np.pi * cutoff
+    if analog:
+        A = np.array([[0.0, 1.0, 0.0], [-k / beta, 0.0, 0.0], [wc * k, 0.0, -wc]])
+        B = np.array([[0.0], [1.0 / beta], [0.0]])
+    else:
+        A = np.array([[0.0, 1.0], [-k / beta, 0.0]])
+        B = np.array([[0.0], [1.0 / beta]])
+    n = A.shape[0]
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n], M[:n, n:] = A * T, B * T
+    E = scipy.linalg.expm(M)
+    Phi, Gam = E[:n, :n], E[:n, n]
+    # state: plant (n), integral s, digital filter (0/1), command held (0/1)
+    nd = 1 if (cutoff is not None and not analog) else 0
+    N = n + 1 + nd + (1 if delay else 0)
+    Acl = np.zeros((N, N))
+    # the measured force m_j as a row over the state at j
+    mrow = np.zeros(N)
+    if analog:
+        mrow[2] = 1.0
+    elif nd:
+        a = 1.0 - np.exp(-wc * T)  # m_j = (1-a) m_{j-1} + a k y_j
+        mrow[n + 1] = 1.0 - a
+        mrow[0] = a * k
+    else:
+        mrow[0] = k
+    urow = np.zeros(N)
+    urow[0], urow[1], urow[n] = -g.kp, -g.kd, g.ki
+    urow = urow - g.kf * mrow
+    if delay:
+        iu = N - 1
+        Acl[:n, :n] = Phi
+        Acl[:n, iu] = Gam
+        Acl[iu] = urow
+    else:
+        Acl[:n] = np.outer(Gam, urow)
+        Acl[:n, :n] += Phi
+    Acl[n] = -T * mrow
+    Acl[n, n] += 1.0
+    if nd:
+        Acl[n + 1] = mrow
+    return float(np.max(np.abs(np.linalg.eigvals(Acl))))
+
+
+def _stable_everywhere(k, **kw):
+    return max(_radius_independent(GAINS, b, k, T, **kw) for b in BETAS) < 1.0
+
+
+@pytest.mark.parametrize(("analog", "expected"), [(True, (16_960.0, 17_000.0)),
+                                                  (False, (21_630.0, 21_645.0))])
+def test_the_issue_case_analog_against_digital_filter(analog, expected):
+    """400/60/1/5, λ in [2, 10] kg, 1 kHz, 100 Hz first order: analog first loss near 16,960-17,000
+    N/m (the independent model of the issue), the digital filter's 21,637 N/m unchanged."""
+    sensor = SensorSpec(cutoff_hz=100.0, filter="analog" if analog else "digital")
+    lim = k_max_sampled(GAINS, BOUNDS, loop=DigitalLoop.of(T, sensor), T=T)
+    assert expected[0] <= lim.k_max <= expected[1]
+    # both sides of the limit, in the model built here (bisection bracket rtol 1e-3 plus margin)
+    assert _stable_everywhere(lim.k_max * (1 - 2e-3), cutoff=100.0, analog=analog)
+    assert not _stable_everywhere(lim.bracket[1] * (1 + 2e-3), cutoff=100.0, analog=analog)
+
+
+def test_analog_filter_is_27_percent_below_the_digital_one():
+    dig = k_max_sampled(GAINS, BOUNDS, T, sensor=SensorSpec(cutoff_hz=100.0)).k_max
+    ana = k_max_sampled(GAINS, BOUNDS, T, sensor=SensorSpec(cutoff_hz=100.0, filter="analog")).k_max
+    assert dig == pytest.approx(21_637.0, rel=2e-4)  # the number lyapforce gave before
+    assert 1.25 < dig / ana < 1.30
+
+
+def test_computation_delay_against_the_one_sample_delay_model():
+    """The one-sample computation delay: the command of sample j held over [t_{j+1}, t_{j+2})."""
+    loop = DigitalLoop(T, SensorSpec(), computation_delay=1)
+    lim = k_max_sampled(GAINS, BOUNDS, T, loop=loop)
+    plain = k_max_sampled(GAINS, BOUNDS, T).k_max
+    assert lim.k_max < plain
+    assert _stable_everywhere(lim.k_max * (1 - 2e-3), delay=True)
+    assert not _stable_everywhere(lim.bracket[1] * (1 + 2e-3), delay=True)
+    # ideal sensor without delay: the model built here agrees with lyapforce's limit too
+    assert _stable_everywhere(plain * (1 - 2e-3))
+
+
+def test_the_loop_in_one_sentence():
+    loop = DigitalLoop(T, SensorSpec(cutoff_hz=100.0, filter="analog", delay_samples=2),
+                       computation_delay=1)
+    text = loop.describe()
+    assert text == ("digital loop: ZOH at T = 1 ms (1000 Hz), a 100 Hz first-order analog "
+                    "(continuous-time, before the sampler) low-pass filter and a 2-sample sensor "
+                    "delay (2 ms), command applied one sample after it is computed (1-sample "
+                    "computation delay).")
+
+
+def _problem(sensor: dict, controller: dict | None = None) -> object:
+    data = {
+        "bounds": {"lambda_min": 2.0, "lambda_max": 10.0, "phi": 0.0},
+        "environment": {"normal": [0.0, 0.0, 1.0], "point": [0.0, 0.0, 0.0], "stiffness": 1.0e4,
+                        "stiffness_min": 5.0e3, "stiffness_max": 1.5e4},
+        "task": {"position": [0.0, 0.0, 0.02], "force": 10.0},
+        "simulation": {"duration": 1.0, "sample_period": 0.001, "start_offset": 0.01},
+        "sensor": sensor,
+    }
+    if controller:
+        data["controller"] = controller
+    return problem_from_dict(data)
+
+
+def test_changing_the_sensor_moves_every_digital_figure():
+    """One problem, two sensors: every digital figure is computed from the problem's loop."""
+    from lyapforce.simulation.approach import _approach_loop, approach_speed_max
+    from lyapforce.simulation.simulate import simulate, simulation_problem
+
+    figures = []
+    g = Gains(2000.0, 150.0, 0.5, 5.0)
+    for filt in ("digital", "analog"):
+        prob = _problem({"cutoff_hz": 100.0, "filter": filt}, {"integral": "in_contact"})
+        loop = DigitalLoop.from_problem(prob)
+        assert loop.analog_filter is (filt == "analog")
+        env = prob.environment
+        # the issue's gains for the stability figures (their limits lie inside the scans)
+        tmax = max_sample_period(GAINS, BOUNDS, env, loop=loop).max_period
+        verdict = SamplePeriodConstraint.from_problem(prob, BOUNDS).verdict(GAINS)
+        kmax = k_max_sampled(GAINS, BOUNDS, T, loop=loop).k_max
+        app = approach_speed_max(g, BOUNDS, (env.stiffness_min, env.stiffness_max),
+                                 **_approach_loop(prob), n_scan=4, rounds=1)
+        sim = simulate(simulation_problem(prob)[0], g, duration=0.3, compute_lyapunov=False,
+                       engine="python")
+        figures.append((tmax, verdict.spectral_radius, kmax, app.peak_force,
+                        float(np.max(np.abs(sim.f_measured)))))
+    for a, b in zip(*figures, strict=True):
+        assert a is not None and b is not None
+        assert a != pytest.approx(b, rel=1e-6), figures
+
+
+def test_a_delay_longer_than_the_run_is_refused_with_its_length():
+    with pytest.raises(SpecError, match=r"100,000 samples at T = 0.001 s is a delay of 100 s, "
+                                        r"longer than the run of 1 s") as e:
+        _problem({"delay_samples": 100_000})
+    assert e.value.field == "sensor.delay_samples"
+
+
+def test_a_delay_too_long_to_analyse_is_refused_with_an_estimate():
+    d = MAX_ANALYSED_DELAY + 1
+    with pytest.raises(SpecError, match=r"eigenvalue problem .* Gflop"):
+        sensor_chain(SensorSpec(delay_samples=d), 1e-3)
+
+
+def test_the_delay_line_grows_linearly_in_the_simulation():
+    """A 900-sample delay (inside a 1 s run) simulates without a d x d matrix: the force the
+    controller sees is the force of 900 samples before."""
+    from lyapforce.simulation.simulate import simulate, simulation_problem
+
+    prob = simulation_problem(_problem({"delay_samples": 900}))[0]
+    res = simulate(prob, Gains(400.0, 60.0, 0.0, 5.0), duration=1.0, compute_lyapunov=False,
+                   engine="python")
+    f, fm = np.asarray(res.f), np.asarray(res.f_measured)
+    assert np.allclose(fm[900:], f[:-900], atol=1e-9)
+    assert np.allclose(fm[:900], f[0], atol=1e-9)
+
+
+def test_computation_delay_and_filter_keys_are_validated():
+    with pytest.raises(SpecError, match="controller.computation_delay"):
+        ControllerSpec(computation_delay=2)
+    with pytest.raises(SpecError, match="sensor.filter"):
+        SensorSpec(cutoff_hz=10.0, filter="hardware")
+    assert replace(SensorSpec(), filter="analog").filter == "analog"
+
+
+def test_schema_knows_the_new_keys():
+    from lyapforce.spec import problem_json_schema
+
+    sch = problem_json_schema()
+    props = sch["properties"]
+    assert "filter" in props["sensor"]["properties"]
+    assert "computation_delay" in props["controller"]["properties"]
