@@ -202,3 +202,101 @@ def test_schema_knows_the_new_keys():
     props = sch["properties"]
     assert "filter" in props["sensor"]["properties"]
     assert "computation_delay" in props["controller"]["properties"]
+
+
+# --------------------------------------------------------------------------- tune vs envelope
+_CASE_SAMPLE_PERIOD = """name = "case1"
+[bounds]
+lambda_min = 3.0
+lambda_max = 15.0
+phi = 0.0
+[environment]
+normal = [0.0, 0.0, 1.0]
+point = [0.0, 0.0, 0.0]
+stiffness = 1.0e4
+stiffness_min = 2.0e3
+stiffness_max = 3.8e6
+[task]
+position = [0.0, 0.0, 0.01]
+force = 10.0
+[gains]
+kp = 4000.0
+kd = 200.0
+kf = 0.2
+ki = 7.30
+[sensor]
+cutoff_hz = 100.0
+filter_order = 2
+damping = 0.7
+delay_samples = 2
+[simulation]
+duration = 2.0
+sample_period = 0.002
+start_offset = 0.01
+"""
+
+
+def test_the_sample_period_constraint_is_the_envelopes_scan(tmp_path):
+    """Issue 24's case: 2 ms, 100 Hz 2nd-order filter (ζ 0.7), 2-sample delay, 4000/200/0.2/7.30,
+    λ in [3, 15] kg, k in [2e3, 3.8e6] N/m. The 3 x 3 grid called it met; the scan of k_max_sampled
+    finds the loss at the envelope's own k_max_sampled (about 1.02e5 N/m) and says it."""
+    from lyapforce.gains.envelope import envelope
+    from lyapforce.gains.workflow import design
+    from lyapforce.presentation.format import sampled_verdict_text
+    from lyapforce.spec import load_problem
+    from lyapforce.status import SamplePeriodStatus
+
+    path = tmp_path / "case1.toml"
+    path.write_text(_CASE_SAMPLE_PERIOD, encoding="utf-8")
+    prob = load_problem(path)
+    d = design(prob)
+    assert d.sample_period is SamplePeriodStatus.VIOLATED
+    env = envelope(prob, design=d, confirm=False, figure=False)
+    k_env = env.k_max_sampled.k_max
+    assert 1.0e5 < k_env < 1.04e5
+    text = sampled_verdict_text(d.sampled, plain=True)
+    assert "UNSTABLE: stability is first lost at k = 1.02e+05 N/m" in text
+    assert f"{k_env:.3g}" in text.replace("e+05", "e+05")
+    assert "scan" in text and "every" not in text and "vertices" not in text
+    # the envelope's note says the loss lies inside the range, not "on the stiffest surfaces"
+    assert any("loses stability inside the problem's stiffness range" in n for n in env.notes)
+    assert env.to_dict()["k_max_sampled_detail"]["k_scanned"] == [1.0, 1.0e10]
+
+
+def test_no_gains_meeting_the_requirements_exits_1_not_2():
+    import typer
+
+    from lyapforce.cli._common import EXIT_NOT_MET, guarded
+    from lyapforce.errors import InfeasibleError
+
+    @guarded
+    def cmd() -> None:
+        raise InfeasibleError("no gains", blocking=(), suggestion="")
+
+    with pytest.raises(typer.Exit) as e:
+        cmd()
+    assert e.value.exit_code == EXIT_NOT_MET == 1
+
+
+def test_every_help_states_the_exit_codes():
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    for name in ("tune", "check", "envelope", "simulate"):
+        out = " ".join(CliRunner().invoke(app, [name, "--help"]).output.split())
+        assert "Exit codes: 0 met / certified; 1 not met or not certified" in out, name
+        assert "130 interrupted; 143 terminated" in out, name
+
+
+def test_simulate_refuses_a_huge_delay_with_exit_2(tmp_path):
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    path = tmp_path / "case1.toml"
+    path.write_text(_CASE_SAMPLE_PERIOD, encoding="utf-8")
+    r = CliRunner().invoke(app, ["simulate", str(path), "--delay-samples", "100000"])
+    assert r.exit_code == 2
+    assert "Traceback" not in r.output
+    assert "--delay-samples: 100,000 samples at T = 0.002 s is a delay of 200 s" in r.output

@@ -84,6 +84,13 @@ app = typer.Typer(
 for _name in COMMAND_MODULES:
     importlib.import_module(f"{__name__}.{_name}").register(app)
 
+# One statement of the exit codes, at the foot of every command's --help (and docs/cli.rst).
+from lyapforce.cli._common import EXIT_CODES_TEXT as _EXIT_CODES_TEXT  # noqa: E402
+
+for _cmd in app.registered_commands:
+    _cmd.epilog = _EXIT_CODES_TEXT if not _cmd.epilog else f"{_cmd.epilog}\n\n{_EXIT_CODES_TEXT}"
+app.info.epilog = _EXIT_CODES_TEXT
+
 
 @app.callback(invoke_without_command=True)
 def _root(

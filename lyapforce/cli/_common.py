@@ -21,6 +21,7 @@ import typer
 
 from lyapforce.errors import (
     BoundsCoverageWarning,
+    InfeasibleError,
     LyapforceError,
     SolverInaccurateWarning,
     SpecError,
@@ -43,6 +44,17 @@ __all__ = [
 
 #: Exit code for usage and input errors (bad flags, bad values, bad files).
 USAGE_ERROR = 2
+#: Exit codes, the same for every command: 0 met/certified, 1 not met or not certified
+#: (including requirements that no gains satisfy), 2 bad input, 3 incomplete (a budget ran
+#: out), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
+EXIT_MET = 0
+EXIT_NOT_MET = 1
+EXIT_INCOMPLETE = 3
+EXIT_TERMINATED = 143
+#: The exit codes in words, for every command's ``--help`` epilog and docs/cli.rst.
+EXIT_CODES_TEXT = ("Exit codes: 0 met / certified; 1 not met or not certified (also when no gains "
+                   "within the limits meet the requirements); 2 bad input; 3 incomplete (a budget "
+                   "ran out); 130 interrupted; 143 terminated.")
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -231,6 +243,8 @@ def guarded(fn: F) -> F:
         except BrokenPipeError:
             _silence_stdout()
             raise typer.Exit(BROKEN_PIPE) from None
+        except InfeasibleError as exc:  # no gains meet the requirements: "not met", not bad input
+            fail(_as_given(exc), code=EXIT_NOT_MET)
         except LyapforceError as exc:
             fail(_as_given(exc))
         except (np.linalg.LinAlgError, FloatingPointError) as exc:

@@ -91,11 +91,25 @@ def sampled_verdict_text(verdict: object, capped: object = None, *, plain: bool 
     sensor = getattr(v, "sensor", None)
     if sensor is not None and (sensor.cutoff_hz is not None or sensor.delay_samples):
         delay += f" and {sensor_text(sensor, plain=plain)}" if delay else f" with {sensor_text(sensor, plain=plain)}"
-    text = (
-        f"T = {fmt(v.sample_period, 4, unit='s', plain=plain)}{delay} (zero-order hold): sampled-data loop "
-        f"{'stable' if v.stable else 'UNSTABLE'}, spectral radius {fmt(v.spectral_radius, 6, plain=plain)} "
-        f"over {v.samples} (B, k) vertices"
-    )
+    method = getattr(v, "method", "")
+    if method:  # tune's constraint: the stiffness scan of k_max_sampled, said as a scan
+        loss = getattr(v, "first_loss", None)
+        head = f"T = {fmt(v.sample_period, 4, unit='s', plain=plain)}{delay} (zero-order hold): "
+        if v.stable:
+            text = (head + f"sampled-data loop stable on a scan of {v.samples} (β, k) points, largest "
+                    f"spectral radius {fmt(v.spectral_radius, 6, plain=plain)} ({method})")
+        else:
+            k_loss = loss[0] if loss is not None and loss[0] is not None else v.worst_k
+            text = (head + f"sampled-data loop UNSTABLE: stability is first lost at k = "
+                    f"{fmt(k_loss, 4, plain=plain)} N/m (spectral radius "
+                    f"{fmt(v.spectral_radius, 6, plain=plain)} at β = "
+                    f"{fmt(v.worst_B[0][0], 4, plain=plain)} kg; {method})")
+    else:
+        text = (
+            f"T = {fmt(v.sample_period, 4, unit='s', plain=plain)}{delay} (zero-order hold): sampled-data loop "
+            f"{'stable' if v.stable else 'UNSTABLE'}, spectral radius {fmt(v.spectral_radius, 6, plain=plain)} "
+            f"over {v.samples} (B, k) vertices"
+        )
     if capped is not None:
         c: Any = capped
         text += f"; k_F capped at {fmt(c.kf_max_used, 4, plain=plain)} to meet it ({c.rounds} designs)"

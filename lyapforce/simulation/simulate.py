@@ -65,7 +65,7 @@ from lyapforce.derivation.results import control_laws
 from lyapforce.errors import LyapforceError, SimulationError, SpecError
 from lyapforce.plant.robots import Robot
 from lyapforce.runtime.limits import check_simulation
-from lyapforce.spec import Gains, Problem, RobotSpec, SensorSpec, to_dict
+from lyapforce.spec import Gains, Problem, RobotSpec, SensorSpec, check_delay_within_run, to_dict
 
 __all__ = [
     "CONTROLLERS",
@@ -664,6 +664,8 @@ def simulate(
         )
     if T == 0 and sensor.active:
         raise SpecError("sensor", "noise and filter model a sampled sensor: give a sample period T > 0.")
+    if T > 0:  # a delay longer than this run never delivers a sample: refused, with its length
+        check_delay_within_run(sensor.delay_samples, T, duration)
     if T > 0 and sensor.cutoff_hz is not None:  # the load-time check, at the period of this run
         SensorSpec(cutoff_hz=sensor.cutoff_hz).check_period(
             T, "simulation.sample_period" if sample_period is None else "sample_period")
