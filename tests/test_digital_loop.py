@@ -300,3 +300,35 @@ def test_simulate_refuses_a_huge_delay_with_exit_2(tmp_path):
     assert r.exit_code == 2
     assert "Traceback" not in r.output
     assert "--delay-samples: 100,000 samples at T = 0.002 s is a delay of 200 s" in r.output
+
+
+def test_the_approach_requirement_is_judged_on_the_envelopes_number(tmp_path):
+    """design.approach_speed is "met" only when the envelope's own approach limit reaches it;
+    tune's words say "scan", never "every", and carry the envelope's number."""
+    from lyapforce.cli.tune import _requirement_lines
+    from lyapforce.gains.envelope import envelope
+    from lyapforce.gains.workflow import design
+    from lyapforce.spec import load_problem
+
+    base = _CASE_SAMPLE_PERIOD.split("[gains]")[0].replace("stiffness_min = 2.0e3", "stiffness_min = 5.0e3")
+    base = base.replace("stiffness_max = 3.8e6", "stiffness_max = 5.0e4")
+    base = base.replace("lambda_min = 3.0", "lambda_min = 2.0").replace("lambda_max = 15.0", "lambda_max = 10.0")
+    text = (base + "[gains]\nkp = 2000.0\nkd = 150.0\nkf = 0.5\nki = 5.0\n"
+            "[controller]\nintegral = \"in_contact\"\n"
+            "[simulation]\nduration = 5.0\nsample_period = 0.001\nstart_offset = 0.02\n")
+    results = {}
+    for v_req in (0.0056, 0.0058):
+        path = tmp_path / f"req{v_req}.toml"
+        path.write_text(text + f"[design]\napproach_speed = {v_req}\n", encoding="utf-8")
+        prob = load_problem(path)
+        d = design(prob)
+        env = envelope(prob, design=d, confirm=False, figure=False)
+        v_env = env.approach.speed_max
+        assert d.envelope_requirement.approach.speed_max == v_env  # one answer for both
+        lines = " ".join(_requirement_lines(d))
+        assert f"{v_env:.4g} m/s" in lines and "scan" in lines and "every" not in lines
+        results[v_req] = (d.envelope_requirement.met, v_env, lines)
+    v_env = results[0.0056][1]
+    assert 0.0056 < v_env < 0.0058  # the two requirements straddle the envelope's limit
+    assert results[0.0056][0] and results[0.0056][2].startswith("design requirement met")
+    assert not results[0.0058][0] and results[0.0058][2].startswith("design requirement NOT met")

@@ -281,8 +281,9 @@ def _requirement_lines(run: Design) -> list[str]:
         head += (" (limits narrowed to meet it: " + ", ".join(req.changed_limits)
                  + "; the problem file's limits are unchanged)")
     a = req.approach
-    upto = ("at every set-point speed up to" if a.status.value == "passes at every speed scanned"
-            else "up to set-point speed")
+    upto = ("on the whole scan of set-point speeds, up to"
+            if a.status.value == "passes at every speed scanned"
+            else "on a scan of set-point speeds up to")
     got = ("no bounce-free approach" if a.speed_max is None else
            f"bounce-free approach {upto} {num(a.speed_max, 'm/s', 4)}"
            + (f", peak force {num(a.peak_force, 'N', 4)}" if a.peak_force is not None else "")

@@ -65,15 +65,14 @@ from lyapforce.analysis.stiffness import (
     k_max_continuous,
     k_max_sampled,
 )
-from lyapforce.errors import SpecError
 from lyapforce.simulation.approach import (
     SPEED_RANGE,
     ApproachCheck,
     ApproachLimit,
     ImpactMap,
     _approach_loop,
-    approach_speed_max,
     confirm_approach,
+    envelope_approach,
     impact_map,
 )
 from lyapforce.spec import ControllerSpec, Gains, IntegralVariant, Problem, SensorSpec, to_dict
@@ -167,10 +166,11 @@ class Envelope:
             app = (f"no bounce-free approach down to {SPEED_RANGE[0]:g} m/s "
                    f"({a.integral} integral: {a.failure})")
         elif a.status is EnvelopeStatus.ABOVE_RANGE:
-            app = (f"bounce-free approach at every set-point speed up to {a.speed_max:.3g} m/s "
-                   f"scanned{self._impact_text()}")
+            app = (f"bounce-free approach on the whole scan of set-point speeds, up to "
+                   f"{a.speed_max:.3g} m/s{self._impact_text()}")
         else:
-            app = f"bounce-free approach up to {a.speed_max:.3g} m/s{self._impact_text()}"
+            app = (f"bounce-free approach on a scan of set-point speeds up to {a.speed_max:.3g} "
+                   f"m/s{self._impact_text()}")
         return f"{stab}; {app}"
 
     def _impact_text(self) -> str:
@@ -298,10 +298,7 @@ def envelope(
         notes.append(f"continuous-time controller: the approach is analysed with a "
                      f"{run['T'] * 1e3:g} ms digital loop standing in for it, and not confirmed by "
                      "nonlinear simulation.")
-    if run["start_offset"] <= 0:
-        raise SpecError("simulation.start_offset", "the envelope's approach starts off the "
-                        "surface: give a start offset > 0 m.")
-    approach = approach_speed_max(g, pb, krange, **run, max_force=problem.design.max_force)
+    approach = envelope_approach(problem, g, pb)  # the requirement is judged on the same object
     if problem.design.max_force is None:
         notes.append("design.max_force is not set: only a loss of contact limits the approach.")
     f_dn, depth = run["f_dn"], run["setpoint_depth"]

@@ -10,13 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Any
 
-from lyapforce.analysis.closedloop import stiffness_range
-from lyapforce.simulation.approach import (
-    SPEED_RANGE,
-    ApproachLimit,
-    _approach_loop,
-    approach_speed_max,
-)
+from lyapforce.simulation.approach import ApproachLimit, envelope_approach
 from lyapforce.spec import Gains, PlantBounds, Problem
 from lyapforce.status import EnvelopeStatus
 
@@ -36,8 +30,9 @@ class EnvelopeRequirement:
     Attributes
     ----------
     met : bool
-        Every set-point speed up to the required one approaches without a loss of contact and
-        with peak force <= ``max_force`` (worst case over the grid of :func:`approach_speed_max`).
+        The envelope's approach limit (:func:`envelope_approach`, a scan of set-point speeds) is
+        at or above the required speed: every *scanned* speed up to it approaches without a loss
+        of contact and with peak force <= ``max_force`` (worst case over the (β, k) grid).
     max_force : float or None
         N.
     approach_speed : float or None
@@ -77,13 +72,8 @@ def requirement_speed(problem: Problem) -> float | None:
 
 
 def _approach_of(problem: Problem, gains: Gains, plant: PlantBounds) -> ApproachLimit:
-    v_req = requirement_speed(problem)
-    hi = SPEED_RANGE[1] if v_req is None else max(v_req, SPEED_RANGE[0] * 1.01)
-    return approach_speed_max(
-        gains, plant, tuple(stiffness_range(problem.environment)), **_approach_loop(problem),
-        max_force=problem.design.max_force, speeds=(min(SPEED_RANGE[0], hi / 1.01), hi),
-        n_scan=8, n_refine=4, rounds=1,
-    )
+    """The envelope's own approach analysis (:func:`envelope_approach`): one answer for both."""
+    return envelope_approach(problem, gains, plant)
 
 
 def _meets(a: ApproachLimit, v_req: float | None) -> bool:
@@ -181,6 +171,20 @@ def meet_requirement(first: Any, redesign: Any) -> tuple[Any, EnvelopeRequiremen
         f"{a.failure}).",
         blocking=("design.max_force", "design.approach_speed", "limits.kd.max", "limits.ki.min",
                   "controller.integral"),
-        suggestion="Lower design.approach_speed, raise design.max_force, raise limits.kd.max, "
-        "or use controller.integral = 'in_contact' or 'clamped' (no wind-up in free space).",
+        suggestion=_requirement_hint(problem),
     )
+
+
+def _requirement_hint(problem: Problem) -> str:
+    """What to try, naming only settings that exist and are not already at the advised value."""
+    tries = []
+    if problem.design.approach_speed is not None:
+        tries.append("lower design.approach_speed")
+    if problem.design.max_force is not None:
+        tries.append("raise design.max_force")
+    tries.append("raise limits.kd.max")
+    if problem.controller.integral == "always":
+        tries.append("use controller.integral = 'in_contact' or 'clamped' (no wind-up in free "
+                     "space)")
+    text = ", ".join(tries[:-1]) + (", or " if len(tries) > 1 else "") + tries[-1]
+    return text[0].upper() + text[1:] + "."

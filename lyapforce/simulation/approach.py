@@ -657,6 +657,38 @@ def _approach_loop(problem: Problem) -> dict[str, Any]:
                 controller=problem.controller)
 
 
+def envelope_approach(problem: Problem, gains: Gains, plant: PlantBounds) -> ApproachLimit:
+    """The one answer to "how fast may the set point approach?" for a problem's gains.
+
+    :func:`approach_speed_max` over the problem's stiffness range and ``[λ_m, λ_M]``, with its
+    digital loop (:func:`_approach_loop`) and ``design.max_force``, at the scan's default
+    settings. The envelope reports it and the design requirement (``design.approach_speed``) is
+    judged on it, so tune and the envelope cannot disagree. It is a scan: speeds below the
+    result passed on the scan's points, not necessarily at every speed between them.
+
+    Parameters
+    ----------
+    problem : Problem
+        Stiffness range, task, T, ``[sensor]``, ``[controller]``, ``design.max_force``.
+    gains : Gains
+        The gains.
+    plant : PlantBounds
+        λ_m, λ_M, kg.
+
+    Returns
+    -------
+    ApproachLimit
+    """
+    from lyapforce.analysis.closedloop import stiffness_range
+
+    run = _approach_loop(problem)
+    if run["start_offset"] <= 0:
+        raise SpecError("simulation.start_offset", "the envelope's approach starts off the "
+                        "surface: give a start offset > 0 m.")
+    return approach_speed_max(gains, plant, tuple(stiffness_range(problem.environment)), **run,
+                              max_force=problem.design.max_force)
+
+
 # --------------------------------------------------------------------------- the figure's data
 @dataclass(frozen=True, eq=False)
 class ImpactMap:
