@@ -265,8 +265,9 @@ class Beyond:
     attraction_scope : Scope
         What the region of attraction covers (the theorem's scope: it comes from V (29)).
     digital_loop : DigitalLoop, optional
-        The problem's digital loop (None in continuous time); ``period_limit`` keeps its sensor
-        and ``period_limit_delay`` adds a one-sample computation delay to it.
+        The problem's digital loop (None in continuous time); ``period_limit`` is of that loop
+        (its sensor and computation delay), ``period_limit_delay`` of it with a one-sample
+        computation delay.
     """
 
     comparison: RegionComparison
@@ -744,9 +745,11 @@ def _beyond_stage(
 
     limits: list[SamplePeriodLimit | None] = []
     T = float(problem.simulation.sample_period)
-    # The problem's digital loop (its sensor chain); without and with the computation delay.
+    # The problem's digital loop (its sensor chain and computation delay), then the same loop
+    # with a one-sample computation delay.
     sensor = problem.sensor if T > 0 else None
-    for delay in (False, True):
+    own_delay = bool(problem.controller.computation_delay)
+    for delay in (own_delay, True):
         try:
             limits.append(max_sample_period(gains, pb, env, delay=delay, sensor=sensor))
         except LyapforceError as exc:

@@ -17,6 +17,7 @@ from typing import Any
 import typer
 
 from lyapforce.cli._common import (
+    EXIT_NOT_MET,
     JsonFlag,
     Overrides,
     ProblemArg,
@@ -198,7 +199,8 @@ def render_simulations(job) -> str:  # noqa: ANN001 - JobResult, imported lazily
     return "\n".join(lines)
 
 
-def render_tune(run: Design, region=None, report: Path | None = None) -> str:  # noqa: ANN001
+def render_tune(run: Design, region=None, report: Path | None = None, *,  # noqa: ANN001
+                headline: bool = True) -> str:
     """Human-readable summary of a tuned :class:`~lyapforce.gains.workflow.Design`.
 
     The headline (verdict, scope, assumptions, guaranteed region), then gains, ρ, margins,
@@ -212,6 +214,9 @@ def render_tune(run: Design, region=None, report: Path | None = None) -> str:  #
         :func:`guaranteed_region` of the design, for the headline.
     report : Path, optional
         The ``--report`` folder (the headline says the simulations are there).
+    headline : bool
+        Start with the headline (False: ``tune --report`` prints the job's first block,
+        :func:`lyapforce.report.wording.first_block_text`, in its place).
 
     Returns
     -------
@@ -223,8 +228,7 @@ def render_tune(run: Design, region=None, report: Path | None = None) -> str:  #
     kmin, kmax = r.stiffness
     roa, e_max = region if region is not None else (None, None)
     lines = [
-        render_headline(run, roa, e_max, report),
-        "",
+        *([render_headline(run, roa, e_max, report), ""] if headline else []),
         f"problem: {run.problem.name}",
         f"bounds ({run.bounds.kind}): {bounds_text(b)}; stiffness k in [{num(kmin)}, {num(kmax)}] N/m",
         *_bounds_note(run.bounds.kind),
@@ -378,17 +382,24 @@ def tune_command(
     seconds = (t1 - t0, time.perf_counter() - t1)  # the report's timing table shows them
     if as_json:
         emit_json(tune_json(run))
-    else:
+    elif report is None:
         typer.echo(render_tune(run, guaranteed_region(run), report))
     if report is not None:
         files, job = write_tune_report(run, report, problem_file=problem_file, quiet=quiet, seconds=seconds)
-        if not as_json:  # the headline's evidence from the simulations, now that they ran
+        from lyapforce.report.wording import first_block, first_block_text
+
+        if not as_json:  # the first block answers the user's questions from the whole job
+            typer.echo("\n".join(first_block_text(job, str(Path(report) / "report.html"))))
+            typer.echo("")
+            typer.echo(render_tune(run, guaranteed_region(run), report, headline=False))
             typer.echo("")
             typer.echo(render_simulations(job))
         # With --json, stdout holds only the JSON document: the paths go to stderr.
         typer.echo(
             f"report written to {files.html}, {files.pdf} and {Path(report) / REPORT_JSON}", err=as_json
         )
+        if not as_json and not first_block(job)["ok"]:
+            raise typer.Exit(EXIT_NOT_MET)  # an answer of the first block fails: "not met"
 
 
 def tune_json(run: Design) -> dict:

@@ -111,6 +111,9 @@ def job_document(job: JobResult) -> dict[str, Any]:
                 "period": b.sample_period,
                 "max_period": None if b.period_limit is None else b.period_limit.max_period,
                 "max_period_delay": None if b.period_limit_delay is None else b.period_limit_delay.max_period,
+                # the spectral radius the terminal prints (tune's sample-period verdict at T)
+                "spectral_radius": None if d.sampled is None else d.sampled.spectral_radius,
+                "digital_loop": None if b.digital_loop is None else b.digital_loop.document(),
                 "scope": _scope_doc(b.sampled_scope),
             },
         }
@@ -157,7 +160,9 @@ def job_document(job: JobResult) -> dict[str, Any]:
         },
         "conditions": {str(eq): to_dict(c) for eq, c in chk.conditions.items()},
         "margins": {**to_dict(chk.margins), "robustness_min": float(job.problem.design.robustness_min),
-                    "force_rate": job.force_rate},
+                    "force_rate": job.force_rate,
+                    # the largest certified force-loop rate ω* that tune found (None: gains given)
+                    "force_rate_max": None if d.tuned is None else d.tuned.force_rate_max},
         "certificate": {"verified": not job.certificate_failures, "failures": list(job.certificate_failures)},
         "simulations": sims,
         "campaign": campaign,
@@ -266,7 +271,9 @@ def job_document_schema() -> dict[str, Any]:
             "vertices": {"type": ["string", "null"]}, "status": {"type": ["string", "null"]},
             "scope": scope,
         }),
-        "sample_period": obj({"period": num, "max_period": num, "max_period_delay": num, "scope": scope}),
+        "sample_period": obj({"period": num, "max_period": num, "max_period_delay": num,
+                              "spectral_radius": num,
+                              "digital_loop": {"type": ["object", "null"]}, "scope": scope}),
     })
     region = obj({"rho": num, "level": num, "guaranteed_error": num,
                   "guaranteed_error_tangential": num, "guaranteed_speed": num})
@@ -296,7 +303,8 @@ def job_document_schema() -> dict[str, Any]:
         "verdict": obj({"certified": {"type": "boolean"},
                         "verdict": {"enum": [str(v) for v in Verdict]}, "scope": scope}),
         "conditions": {"type": "object", "additionalProperties": _dataclass_schema(ConditionResult)},
-        "margins": _with_scope(_dataclass_schema(Margins), None, robustness_min=num, force_rate=num),
+        "margins": _with_scope(_dataclass_schema(Margins), None, robustness_min=num, force_rate=num,
+                               force_rate_max=num),
         "certificate": obj({"verified": {"type": "boolean"},
                             "failures": {"type": "array", "items": {"type": "string"}}}),
         "simulations": {"type": "array", "items": run},

@@ -92,9 +92,11 @@ def sampled_verdict_text(verdict: object, capped: object = None, *, plain: bool 
     if sensor is not None and (sensor.cutoff_hz is not None or sensor.delay_samples):
         delay += f" and {sensor_text(sensor, plain=plain)}" if delay else f" with {sensor_text(sensor, plain=plain)}"
     method = getattr(v, "method", "")
+    loop = getattr(v, "loop", None)
     if method:  # tune's constraint: the stiffness scan of k_max_sampled, said as a scan
         loss = getattr(v, "first_loss", None)
-        head = f"T = {fmt(v.sample_period, 4, unit='s', plain=plain)}{delay} (zero-order hold): "
+        head = (f"{loop.describe()[:-1]}: " if loop is not None else
+                f"T = {fmt(v.sample_period, 4, unit='s', plain=plain)}{delay} (zero-order hold): ")
         if v.stable:
             text = (head + f"sampled-data loop stable on a scan of {v.samples} (β, k) points, largest "
                     f"spectral radius {fmt(v.spectral_radius, 6, plain=plain)} ({method})")

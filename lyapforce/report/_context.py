@@ -24,6 +24,7 @@ from lyapforce.report.wording import (
     block_description,
     campaign_sampled_text,
     design_texts,
+    first_block,
     polytopic_status_text,
     simulation_branch_text,
     summary_groups,
@@ -250,8 +251,11 @@ def _beyond(job: JobResult) -> dict[str, Any] | None:
     ]
     sampled = [
         {"label": "the controller's period T (s)", "value": "continuous (T = 0)" if b.sample_period == 0 else fmt(b.sample_period)},
-        {"label": "largest stable T, zero-order hold (s)", "value": fmt(_period(b.period_limit))},
-        {"label": "largest stable T, zero-order hold and a one-sample delay (s)", "value": fmt(_period(b.period_limit_delay))},
+        {"label": "the digital loop", "value": "continuous-time controller" if b.digital_loop is None
+         else b.digital_loop.describe()},
+        {"label": "largest stable T of this digital loop (s)", "value": fmt(_period(b.period_limit))},
+        {"label": "largest stable T of this loop with a one-sample computation delay (s)",
+         "value": fmt(_period(b.period_limit_delay))},
     ]
     return {
         "scopes": {
@@ -402,6 +406,7 @@ def build_context(job: JobResult) -> dict[str, Any]:
     beyond = _beyond(job)
     return {
         "summary": summary_groups(job),
+        "first_block": first_block(job),
         "scope": job.scope.describe(),
         "simulation_scope": (job.runs[0].scope if job.runs else SIMULATED).describe(),
         "sections": [{"id": i, "title": t} for i, t in SECTIONS],

@@ -394,8 +394,9 @@ def summary_groups(job: JobResult) -> list[dict[str, Any]]:
              "value": f"{'stable' if lv.stable else 'UNSTABLE'}, max Re λ = {fmt(lv.max_real_part)} 1/s"},
             {"label": POLYTOPIC_RATE_LABEL.get(b.polytopic_scope.inertia, POLYTOPIC_RATE_LABEL["isotropic"]) + " (1/s)",
              "value": fmt(pc.alpha if pc is not None and pc.certified else None)},
-            {"label": f"largest stable sample period T, zero-order hold ({b.sampled_scope.short()}) (s)",
-             "value": fmt(None if b.period_limit is None else b.period_limit.max_period)},
+            {"label": f"largest stable sample period T of this digital loop ({b.sampled_scope.short()}) (s)",
+             "value": fmt(None if b.period_limit is None else b.period_limit.max_period)
+             + ("" if b.digital_loop is None else f" — {b.digital_loop.describe()}")},
         ]
 
     env = job.envelope
@@ -435,3 +436,154 @@ _GROUP_TITLE = {
     ScopeGroup.LINEARISED: "(b) The linearised loop, B and k frozen in time",
     ScopeGroup.SIMULATION: "(c) What the simulations showed",
 }
+
+
+# --------------------------------------------------------------------------- the first block
+#: The marks of the first block: the answer holds, fails, or there is no requirement to judge.
+MARK_PASS, MARK_FAIL, MARK_NONE = "✓", "✗", "–"
+
+#: Where the long scope text lives (one section, referenced from the first block).
+COVERS_SECTION = "What this covers"
+
+
+def _mark(ok: bool | None) -> str:
+    return MARK_NONE if ok is None else (MARK_PASS if ok else MARK_FAIL)
+
+
+def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
+    """The main job's first answer: one line per question a user acts on, each with a mark.
+
+    In order: stable in contact (proved, for which bounds and stiffness range); the stiffest
+    safe surface for this digital loop; the bounce-free approach speed; the peak force at impact
+    and in the campaign against f_d and ``design.max_force``; the sampled-data margin. The
+    headline says CERTIFIED alone only when no line fails. The scope of each answer is in one
+    place, the report's "What this covers" section.
+
+    Parameters
+    ----------
+    job : JobResult
+        The computed job.
+    plain : bool
+        The command line's number style.
+
+    Returns
+    -------
+    dict
+        ``{"headline": str, "ok": bool, "lines": [{"mark", "ok", "question", "answer"}]}``
+        (at most 5 lines; with the headline and the reference, at most 8 printed lines).
+    """
+    from lyapforce.gains.requirement import requirement_speed
+
+    def f(v: float | None, sig: int = 4, unit: str = "") -> str:
+        return fmt(v, sig, unit=unit, plain=plain)
+
+    p = job.problem
+    env_spec = p.environment
+    pb = job.bounds.plant
+    k_lo, k_hi = float(env_spec.stiffness_min), float(env_spec.stiffness_max)
+    lines: list[dict[str, Any]] = []
+
+    def add(question: str, ok: bool | None, answer: str) -> None:
+        lines.append({"mark": _mark(ok), "ok": ok, "question": question, "answer": answer})
+
+    lam_min = getattr(pb, "lambda_min", None)
+    lam = (f"λ in [{f(lam_min)}, {f(pb.lambda_max)}] kg" if lam_min is not None
+           else f"λ_M = {f(pb.lambda_max)} kg")
+    add("stable in contact", job.certified,
+        ("proved" if job.certified else "NOT proved")
+        + f" for {lam}, Φ = {f(pb.phi)} kg ({job.bounds.kind}), k in [{f(k_lo)}, {f(k_hi)}] N/m")
+
+    env = job.envelope
+    b = job.beyond
+    T = float(p.simulation.sample_period)
+    if env is not None and T > 0:
+        ks = env.k_max_sampled
+        if ks.k_max is None:
+            add("stiffest safe surface for this digital loop", True,
+                f"stable on the whole scan up to {f(ks.k_range[1], unit='N/m')} (k_max = "
+                f"{f(k_hi, unit='N/m')})")
+        else:
+            add("stiffest safe surface for this digital loop", ks.k_max >= k_hi,
+                f"{f(ks.k_max, unit='N/m')} (first loss on a scan), against k_max = "
+                f"{f(k_hi, unit='N/m')}")
+    elif env is not None:
+        kc = env.k_max_continuous
+        add("stiffest safe surface (continuous time)", kc is None or kc >= k_hi,
+            "every k > 0" if kc is None else f"{f(kc, unit='N/m')} against k_max = {f(k_hi, unit='N/m')}")
+
+    if env is not None:
+        a = env.approach
+        v_req = requirement_speed(p)
+        if a.speed_max is None:
+            add("bounce-free approach", False,
+                f"none down to the slowest speed scanned ({a.integral} integral: {a.failure})")
+        else:
+            ok = v_req is None or a.speed_max >= v_req
+            need = ("" if v_req is None else
+                    f"; the set point moves at {f(v_req, unit='m/s')}" if p.design.approach_speed is None
+                    else f"; design.approach_speed = {f(v_req, unit='m/s')}")
+            add("bounce-free approach", ok,
+                f"on a scan of set-point speeds up to {f(a.speed_max, unit='m/s')} "
+                f"({a.integral} integral){need}")
+
+    f_d = float(p.task.force)
+    mf = p.design.max_force
+    sims = [r.metrics.peak_force for r in job.runs if r.metrics is not None]
+    peak_sim = max(sims) if sims else None
+    peak_camp = job.campaign_peak_force
+    peak_imp = None if env is None else env.approach.peak_force
+    worst = max((v for v in (peak_sim, peak_camp, peak_imp) if v is not None), default=None)
+    parts = []
+    if peak_imp is not None:
+        parts.append(f"{f(peak_imp, unit='N')} at impact")
+    if peak_sim is not None:
+        parts.append(f"{f(peak_sim, unit='N')} in the simulations")
+    if peak_camp is not None:
+        parts.append(f"{f(peak_camp, unit='N')} in the campaign")
+    limit = (f"design.max_force = {f(mf, unit='N')}" if mf is not None
+             else "design.max_force not set")
+    if parts:
+        add("peak force", None if mf is None or worst is None else worst <= mf,
+            ", ".join(parts) + f" (f_d = {f(f_d, unit='N')}; {limit})")
+
+    if T > 0 and b is not None and b.period_limit is not None:
+        tm = b.period_limit.max_period
+        add("sampled-data margin", tm > T,
+            f"T = {f(T, unit='s')}, largest stable T of this loop {f(tm, unit='s')}"
+            + (f" ({f(tm / T, 3)} × T)" if tm > 0 else ""))
+
+    failed = [ln for ln in lines if ln["ok"] is False]
+    if job.certified and not failed:
+        headline = "CERTIFIED: every answer below holds"
+    elif job.certified:
+        headline = (f"CERTIFIED in contact, but {len(failed)} of {len(lines)} answers fail "
+                    f"({', '.join(ln['question'] for ln in failed)})")
+    else:
+        headline = "NOT CERTIFIED"
+    return {"headline": headline, "ok": job.certified and not failed, "lines": lines}
+
+
+def first_block_text(job: JobResult, report: str | None = None) -> list[str]:
+    """:func:`first_block` as the command line prints it (at most 8 lines).
+
+    Parameters
+    ----------
+    job : JobResult
+        The computed job.
+    report : str, optional
+        Where the report is (its "What this covers" section holds the scope).
+
+    Returns
+    -------
+    list of str
+    """
+    fb = first_block(job, plain=True)
+    out = [f"verdict: {fb['headline']}"]
+    out += [f"  {ln['mark']} {ln['question']}: {ln['answer']}" for ln in fb["lines"]]
+    where = f"{report}#covers" if report else "the report"
+    out.append(f"  what each answer covers: \"{COVERS_SECTION}\" in {where}")
+    return out
+
+
+__all__ += ["first_block", "first_block_text", "MARK_PASS", "MARK_FAIL", "MARK_NONE",
+            "COVERS_SECTION"]

@@ -81,7 +81,13 @@
 ]
 
 = Summary
-#verdict-box(d.certified, d.verdict)
+#verdict-box(d.first_block.ok, d.first_block.headline)
+#for l in d.first_block.lines [
+  - #l.mark *#l.question*: #l.answer
+]
+#text(8.5pt, fill: luma(70))[What each answer covers: "What this covers", below.]
+== What this covers
+#d.verdict
 Controller: the parallel force/position law (16) of Chiaverini and Siciliano,
 #eqn("16", $ u = -k_D dot(x) + k_P Delta x + g(x) + f_d + k_F Delta f + k_I integral_0^t Delta f dif tau $)
 acting on the arm in operational space (2) in contact with a frictionless elastic plane (8):

@@ -1,0 +1,52 @@
+"""The main job's first block (issue 24): one line per question, a mark each, at most 8 lines;
+CERTIFIED never stands alone when a line fails."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pytest
+
+from lyapforce.job import run_job
+from lyapforce.report.wording import MARK_FAIL, MARK_PASS, first_block, first_block_text
+from lyapforce.spec import ControllerSpec, default_problem
+
+
+@pytest.fixture(scope="module")
+def default_job():
+    return run_job(default_problem(), show_progress=False, quick=True)
+
+
+def test_the_default_problem_recommends_the_in_contact_integral():
+    p = default_problem()
+    assert p.controller.integral == "in_contact"
+    assert p.controller.approach_speed_limit == pytest.approx(0.02)
+
+
+def test_first_block_of_the_default_problem_when_everything_passes(default_job):
+    lines = first_block_text(default_job, "out/report.html")
+    assert len(lines) <= 8
+    assert lines[0] == "verdict: CERTIFIED: every answer below holds"
+    questions = [ln.split(":")[0].strip()[2:] for ln in lines[1:-1]]
+    assert questions == ["stable in contact", "stiffest safe surface for this digital loop",
+                         "bounce-free approach", "peak force", "sampled-data margin"]
+    fb = first_block(default_job)
+    assert all(ln["ok"] is not False for ln in fb["lines"])
+    assert all(ln["mark"] == MARK_PASS for ln in fb["lines"] if ln["ok"])
+    assert "set point moves at 0.02 m/s" in lines[3]
+    assert "design.max_force not set" in lines[4]
+    assert lines[-1] == '  what each answer covers: "What this covers" in out/report.html#covers'
+
+
+def test_first_block_when_one_line_fails():
+    """The printed integral ("always") winds up in free space: no bounce-free approach, and the
+    verdict says so beside CERTIFIED."""
+    p = replace(default_problem(), controller=ControllerSpec())
+    job = run_job(p, show_progress=False, quick=True)
+    lines = first_block_text(job)
+    assert len(lines) <= 8
+    assert lines[0].startswith("verdict: CERTIFIED in contact, but ")
+    assert "bounce-free approach" in lines[0]
+    approach = next(ln for ln in lines if ln.strip()[2:].startswith("bounce-free approach"))
+    assert approach.strip().startswith(MARK_FAIL)
+    assert not first_block(job)["ok"]
