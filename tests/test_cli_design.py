@@ -172,14 +172,15 @@ def test_tune_default_problem_text():
     assert "NOTE: these bounds are a sampled estimate" in res.stdout and "statuses:" in res.stdout
 
 
-def test_tune_infeasible_problem_exits_two(tmp_path):
+def test_tune_infeasible_problem_exits_one(tmp_path):
+    """No gains within the limits is "not met" (1), not bad input (2): a script can tell them apart."""
     text = (EXAMPLES / "point_mass.toml").read_text().replace(
         "ki = { min = 0.5, max = 50.0 }", "ki = { min = 45.0, max = 50.0 }"
     ).replace("kp = { min = 50.0, max = 4000.0 }", "kp = { min = 50.0, max = 100.0 }")
     p = tmp_path / "tight.toml"
     p.write_text(text)
     res = run(["tune", str(p), "--quiet"])
-    assert res.exit_code == 2
+    assert res.exit_code == 1
     assert "no gains within the limits" in res.output and "Relax" in res.output
     assert "Traceback" not in res.output
 

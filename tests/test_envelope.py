@@ -776,7 +776,8 @@ def test_envelope_text_says_which_loop_and_which_speed(tmp_path):
     m = re.search(r"set point from 20 mm off the surface, impact at (\S+) m/s", summary)
     assert m is not None, summary
     # the impact speed shown is the arm's, below the set point's (it starts at rest)
-    v_max = float(re.search(r"bounce-free approach up to (\S+) m/s", summary).group(1))
+    v_max = float(re.search(r"bounce-free approach on a scan of set-point speeds up to (\S+) m/s",
+                            summary).group(1))
     assert 0 < float(m.group(1)) < v_max
 
 
@@ -937,8 +938,10 @@ def test_ur5_sensor_example_envelope_runs_with_the_sensor_in_the_loop():
     d = env.to_dict()
     assert d["k_max_sampled"] is not None and d["k_max_sampled"] > env.stiffness_range[1]
     assert d["approach_speed_max"] is not None and d["approach_speed_max"] > 0
-    assert "a 100 Hz force filter of order 2" in d["k_max_sampled_detail"]["scope"]
-    assert "with a 100 Hz filter and a 2-sample delay" in d["summary"]
+    assert ("a 100 Hz second-order (ζ 0.707) digital (on the samples) low-pass filter and a "
+            "2-sample sensor delay (2 ms)") in d["k_max_sampled_detail"]["scope"]
+    assert ("with a 100 Hz second-order (ζ 0.707) digital (on the samples) low-pass filter and "
+            "a 2-sample sensor delay (2 ms)") in d["summary"]
 
 
 def test_figure_draws_the_approach_limit_over_the_stiffness_range_it_covers():

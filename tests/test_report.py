@@ -784,9 +784,10 @@ def test_html_envelope_section_has_the_numbers_scope_summary_and_figure(envelope
         assert tid in p.ids, f"{tid} missing"
     text = _flat_html_text(html)
     section = text[text.index("10. Envelope"):text.index("11. Versions and reproduction")]
-    line = env.summary()
-    assert line.startswith("stable on surfaces up to ") and " at T = 1 ms with a 100 Hz filter; " \
-        "bounce-free approach up to " in line
+    line = env.summary(plain=False)  # the report's number style, as the section prints it
+    assert line.startswith("stable on surfaces up to ") and (
+        " at T = 1 ms with a 100 Hz first-order digital (on the samples) low-pass filter; "
+        "bounce-free approach on a scan of set-point speeds up to ") in line
     assert line in section
     for printed in _envelope_numbers(env):
         assert printed in section, f"{printed!r} missing from the envelope section"
@@ -932,3 +933,29 @@ def test_report_names_the_ik_branch_of_the_simulations_and_of_each_bound():
         ws, branch="left_up")), simulation_branch="left_up")
     assert "IK branch the simulations and the campaign ran on left_up (the workspace's branch)" in (
         _flat_html_text(render_html(named)))
+
+
+def test_pdf_certificate_table_is_not_set_one_word_a_line(job: JobResult):
+    """Issue 24: the certificate table of the PDF wrapped its description one word a line (its
+    `auto` name column took the width). Lines come from pypdf's extraction, one per typeset line."""
+    text = _pdf_text(render_pdf(job))
+    i = text.index("Each matrix")
+    lines = text[i:text.index("Simulations", i)].splitlines()
+    assert _longest_one_word_run(lines) <= 1
+    assert sum(len(line.split()) == 1 for line in lines) <= 0.15 * len(lines)
+    # each block's description stays on at most two lines
+    desc = "P (40), (ẋ, e) block at the worst-case inertia B = λ_M I (6×6)"
+    assert _lines_spanned("\n".join(lines), desc) <= 2
+
+
+def test_report_json_gains_the_rates_and_the_spectral_radius_the_terminal_prints():
+    from lyapforce.export.report_json import job_document, job_document_schema
+
+    schema = job_document_schema()
+    margins = schema["properties"]["margins"]["properties"]
+    assert {"force_rate_max", "decay_rate", "decay_rate_samples"} <= set(margins)
+    sp = schema["properties"]["linearised"]["anyOf"][0] if "anyOf" in schema["properties"]["linearised"] \
+        else schema["properties"]["linearised"]
+    assert {"spectral_radius", "digital_loop"} <= set(sp["properties"]["sample_period"]["properties"])
+    doc = job_document(synthetic_job())
+    assert "force_rate_max" in doc["margins"] and "decay_rate_samples" in doc["margins"]

@@ -221,7 +221,7 @@ def _vec(v: Any) -> str:
     return fmt_vec(v, 6, plain=True, brackets="[]")
 
 
-def print_summary(summary: Any, choice: Any) -> None:
+def print_summary(summary: Any, choice: Any, loop_text: str | None = None) -> None:
     """Print a run's summary as aligned text.
 
     Parameters
@@ -230,11 +230,14 @@ def print_summary(summary: Any, choice: Any) -> None:
         The run.
     choice : Design
         Where the gains came from.
+    loop_text : str, optional
+        The run's digital loop in one sentence (:meth:`DigitalLoop.describe`).
     """
     m = summary.metrics
     lines = [
         f"{summary.scenario} scenario, {summary.controller} controller, robot {summary.robot}, "
         f"k = {num(summary.stiffness)} N/m, T = {num(summary.sample_period)} s ({summary.integrator})",
+        *([loop_text] if loop_text else []),
         f"gains: {design_gains_text(choice)}; ρ = {num(summary.rho, '1/s')}",
         rows_text([
             ("predicted x∞ (12)", f"{_vec(summary.x_inf)} m"),
@@ -298,6 +301,11 @@ def simulate_command(
         float | None,
         typer.Option("--approach-speed-limit", help="Largest speed of the position set point, m/s (default: step)."),
     ] = None,
+    stiffness: Annotated[
+        float | None,
+        typer.Option("--stiffness", help="Stiffness of the simulated surface, N/m (environment.stiffness), "
+                     "within the problem's range [k_min, k_max] (--k-min/--k-max widen it)."),
+    ] = None,
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the sensor noise (>= 0).")] = 0,
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
     plot: Annotated[Path | None, typer.Option("--plot", help="Save the run's figure (.png or .svg).")] = None,
@@ -310,6 +318,8 @@ def simulate_command(
     output_path(plot, "--plot", (".png", ".svg"))
     prob = controller_overrides(flags.load(problem), integral, integral_limit, contact_threshold,
                                 approach_speed_limit)
+    if stiffness is not None:
+        prob = with_stiffness(prob, stiffness)
     # The sensor flags override the problem's [sensor]; checked at the run's period before any
     # tuning.
     spec = sensor_overrides(prob, cutoff_hz, filter_order, delay_samples, noise, sample_period)
@@ -346,9 +356,43 @@ def simulate_command(
             out["note"] = choice.note
         emit_json(out)
         return
-    print_summary(res.summary, choice)
+    loop_text = None
+    T_run = T if sample_period is None else sample_period
+    if T_run > 0:
+        from lyapforce.analysis.digital_loop import DigitalLoop
+
+        loop_text = DigitalLoop.from_problem(prob, T_run, spec).describe()
+    print_summary(res.summary, choice, loop_text)
     if plot is not None and not quiet:
         typer.echo(f"figure written to {plot}")
+
+
+def with_stiffness(problem: Any, k: float) -> Any:
+    """``problem`` with the simulated surface's stiffness ``--stiffness`` (N/m) in place.
+
+    The surface must lie in the stiffness range the gains are certified and analysed for.
+
+    Raises
+    ------
+    SpecError
+        Naming ``--stiffness`` for a value that is not a finite k > 0 inside [k_min, k_max].
+    """
+    import dataclasses
+    import math
+
+    from lyapforce.errors import SpecError
+
+    env = problem.environment
+    if not (isinstance(k, int | float) and math.isfinite(k) and k > 0):
+        raise SpecError("--stiffness", f"must be a stiffness > 0 in N/m, got {k!r}.")
+    lo, hi = env.stiffness_min, env.stiffness_max
+    if not lo <= k <= hi:
+        raise SpecError(
+            "--stiffness",
+            f"{k:g} N/m lies outside the problem's stiffness range [{lo:g}, {hi:g}] N/m, the range "
+            "the gains are certified for; widen it with --k-min and --k-max.",
+        )
+    return dataclasses.replace(problem, environment=dataclasses.replace(env, stiffness=float(k)))
 
 
 def register(app: typer.Typer) -> None:

@@ -162,7 +162,10 @@ def job_document(job: JobResult) -> dict[str, Any]:
         "margins": {**to_dict(chk.margins), "robustness_min": float(job.problem.design.robustness_min),
                     "force_rate": job.force_rate,
                     # the largest certified force-loop rate ω* that tune found (None: gains given)
-                    "force_rate_max": None if d.tuned is None else d.tuned.force_rate_max},
+                    "force_rate_max": None if d.tuned is None else d.tuned.force_rate_max,
+                    # the worst-case linearised decay rate tune prints, with its sample count
+                    "decay_rate": None if job.decay_rate is None else job.decay_rate.rate,
+                    "decay_rate_samples": None if job.decay_rate is None else job.decay_rate.samples},
         "certificate": {"verified": not job.certificate_failures, "failures": list(job.certificate_failures)},
         "simulations": sims,
         "campaign": campaign,
@@ -304,7 +307,8 @@ def job_document_schema() -> dict[str, Any]:
                         "verdict": {"enum": [str(v) for v in Verdict]}, "scope": scope}),
         "conditions": {"type": "object", "additionalProperties": _dataclass_schema(ConditionResult)},
         "margins": _with_scope(_dataclass_schema(Margins), None, robustness_min=num, force_rate=num,
-                               force_rate_max=num),
+                               force_rate_max=num, decay_rate=num,
+                               decay_rate_samples={"type": ["integer", "null"]}),
         "certificate": obj({"verified": {"type": "boolean"},
                             "failures": {"type": "array", "items": {"type": "string"}}}),
         "simulations": {"type": "array", "items": run},

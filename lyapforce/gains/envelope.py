@@ -65,6 +65,7 @@ from lyapforce.analysis.stiffness import (
     k_max_continuous,
     k_max_sampled,
 )
+from lyapforce.runtime.numfmt import fmt
 from lyapforce.simulation.approach import (
     SPEED_RANGE,
     ApproachCheck,
@@ -140,25 +141,31 @@ class Envelope:
     notes: tuple[str, ...] = field(default_factory=tuple)
     requirement: Any = None
 
-    def summary(self) -> str:
-        """One line: "stable on surfaces up to … N/m at T = … ms with a … Hz filter; …"."""
+    def summary(self, *, plain: bool = True) -> str:
+        """One line: "stable on surfaces up to … N/m at T = … ms with a … Hz filter; …".
+
+        ``plain``: the command line's number style; False: the reports' (the one formatter,
+        :func:`lyapforce.runtime.numfmt.fmt`, so a report never prints ``3.58e+07`` beside
+        ``3.581 × 10⁷``).
+        """
+        def g(v: float) -> str:
+            return fmt(v, 3, plain=plain)
+
         ks = self.k_max_sampled
         if self.sample_period <= 0:
             kc = self.k_max_continuous
             stab = ("stable on surfaces of every stiffness (continuous time)" if kc is None
-                    else f"stable on surfaces up to {kc:.3g} N/m (continuous time)")
+                    else f"stable on surfaces up to {g(kc)} N/m (continuous time)")
         elif ks.status is EnvelopeStatus.UNSTABLE:
             stab = f"unstable on every surface at T = {self.sample_period * 1e3:g} ms"
         else:
-            top = (f"up to {ks.k_max:.3g} N/m" if ks.k_max is not None
+            top = (f"up to {g(ks.k_max)} N/m" if ks.k_max is not None
                    else f"beyond {STIFFNESS_RANGE[1]:.0e} N/m")
             stab = f"stable on surfaces {top} at T = {self.sample_period * 1e3:g} ms"
-            s = self.sensor
-            filt = (f"with a {s.cutoff_hz:g} Hz filter" if s.cutoff_hz is not None
-                    else "with no force filter")
-            if s.delay_samples:
-                filt += f" and a {s.delay_samples}-sample delay"
-            stab += " " + filt
+            loop = self.loop  # the same words as DigitalLoop.describe, the loop of every figure
+            stab += " with " + loop.sensor_words()
+            if loop.delay:
+                stab += " and a 1-sample computation delay"
         a = self.approach
         if a.unstable_loop is not None:
             app = f"no approach: {a.failure}"
@@ -167,16 +174,17 @@ class Envelope:
                    f"({a.integral} integral: {a.failure})")
         elif a.status is EnvelopeStatus.ABOVE_RANGE:
             app = (f"bounce-free approach on the whole scan of set-point speeds, up to "
-                   f"{a.speed_max:.3g} m/s{self._impact_text()}")
+                   f"{g(a.speed_max)} m/s{self._impact_text(plain)}")
         else:
-            app = (f"bounce-free approach on a scan of set-point speeds up to {a.speed_max:.3g} "
-                   f"m/s{self._impact_text()}")
+            app = (f"bounce-free approach on a scan of set-point speeds up to {g(a.speed_max)} "
+                   f"m/s{self._impact_text(plain)}")
         return f"{stab}; {app}"
 
-    def _impact_text(self) -> str:
+    def _impact_text(self, plain: bool = True) -> str:
         a = self.approach
-        vi = "" if a.impact_speed is None else f", impact at {a.impact_speed:.3g} m/s"
-        return f" (set point from {a.start_offset * 1e3:.3g} mm off the surface{vi})"
+        vi = ("" if a.impact_speed is None else
+              f", impact at {fmt(a.impact_speed, 3, plain=plain)} m/s")
+        return f" (set point from {fmt(a.start_offset * 1e3, 3, plain=plain)} mm off the surface{vi})"
 
     def approach_scope(self) -> str:
         """What ``approach_speed_max`` is: the set-point speed from the start offset."""

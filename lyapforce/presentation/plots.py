@@ -172,8 +172,21 @@ def simulation_figure(traces: Sequence[Trace], *, title: str = "") -> Figure:
     for ax in axes:
         ax.grid(True, lw=0.4, alpha=0.6)
     if title:
-        fig.suptitle(title, fontsize=10)
+        fig.suptitle(fitted_title(title, fig, 10), fontsize=10)
     return fig
+
+
+def fitted_title(title: str, fig: Figure, fontsize: float) -> str:
+    """``title`` wrapped at spaces so that each line fits the figure's width (no clipping).
+
+    A line of ``fontsize`` pt text holds about ``width / (0.6 fontsize)`` characters (a
+    conservative mean glyph width for the default sans-serif font); 90 % of the width is used.
+    """
+    import textwrap
+
+    width_pt = fig.get_figwidth() * 72.0
+    chars = max(int(0.9 * width_pt / (0.6 * fontsize)), 20)
+    return "\n".join(textwrap.wrap(title, chars)) if len(title) > chars else title
 
 
 def plot_simulation(result: Any, path: str | Path | None = None, *, title: str | None = None) -> Figure:

@@ -227,7 +227,12 @@ def _beyond(job: JobResult) -> dict[str, Any] | None:
         {"label": "certified by (41)–(43) with Φ = 0 (their verdict on the linearised loop)", "value": _share(rc.certified_linear_count, rc.certified_linear_share)},
         {"label": "certified but not stable (must be 0)", "value": str(rc.certified_unstable)},
         {"label": "linearised loop at the chosen gains, B in [λ_m, λ_M], k in [k_min, k_max]", "value": "stable" if lv.stable else "UNSTABLE"},
-        {"label": f"largest real part of a pole, worst over {lv.samples} (B, k) samples (1/s)", "value": fmt(lv.max_real_part)},
+        # the decay rate tune prints, from the same samples (one number, one sample count)
+        ({"label": f"worst-case linearised decay rate over {job.decay_rate.samples} (B, k) samples "
+                   "(1/s; −max Re λ)", "value": fmt(job.decay_rate.rate)}
+         if job.decay_rate is not None else
+         {"label": f"largest real part of a pole, worst over {lv.samples} (B, k) samples (1/s)",
+          "value": fmt(lv.max_real_part)}),
         {"label": "closed-form Routh–Hurwitz verdict for B = βI", "value": "stable" if lv.isotropic_exact else "UNSTABLE"},
     ]
     ok = pc is not None and pc.certified
@@ -342,7 +347,7 @@ def _envelope(job: JobResult) -> dict[str, Any] | None:
         "loop; horizontal line: the largest approach speed without bounce."
     )
     return {
-        "summary": env.summary(),
+        "summary": env.summary(plain=False),
         "scope": envelope_scope_text(env, job.envelope_scope),
         "numbers": numbers,
         "checks": checks,

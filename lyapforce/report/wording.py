@@ -402,7 +402,7 @@ def summary_groups(job: JobResult) -> list[dict[str, Any]]:
     env = job.envelope
     if env is not None:
         linear.append({"label": f"envelope: which surfaces, how fast ({job.envelope_scope.short()}; "
-                       f"{envelope_confirmation(env)})", "value": env.summary()})
+                       f"{envelope_confirmation(env)})", "value": env.summary(plain=False)})
 
     sims = [{"label": f"simulation: {run_label(run)}", "value": run_outcome(run)} for run in job.runs]
     branch = simulation_branch_text(job)
@@ -535,7 +535,8 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
     worst = max((v for v in (peak_sim, peak_camp, peak_imp) if v is not None), default=None)
     parts = []
     if peak_imp is not None:
-        parts.append(f"{f(peak_imp, unit='N')} at impact")
+        parts.append(f"{f(peak_imp, unit='N')} at impact (at the approach limit, "
+                     f"{f(env.approach.speed_max, unit='m/s')})")
     if peak_sim is not None:
         parts.append(f"{f(peak_sim, unit='N')} in the simulations")
     if peak_camp is not None:

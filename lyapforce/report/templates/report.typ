@@ -196,11 +196,13 @@ and stiffness and its eigenvalues are computed with `numpy.linalg.eigvalsh`; it 
 positive definite when its diagonal is positive and the smallest eigenvalue of the unit-free
 Jacobi-scaled matrix $D^(-1\/2) M D^(-1\/2)$, $D = "diag" M$, is at least #d.certificate.rtol.
 Verified: *#d.certificate.verified*.
-#table(
-  columns: (auto, 1.4fr, 2fr, auto, auto, auto),
-  ..th([matrix], [what it is], [eigenvalues], [smallest], [smallest, Jacobi-scaled], [positive definite]),
+// Relative widths, not `auto`: an auto column sized by its longest cell squeezed the
+// description to one word a line.
+#text(8.5pt)[#table(
+  columns: (1.5fr, 2.2fr, 1.8fr, 0.9fr, 0.9fr, 0.8fr),
+  ..th([matrix], [what it is], [eigenvalues], [smallest], [smallest, scaled], [pos. def.]),
   ..d.certificate.blocks.map(b => (raw(b.name), b.description, b.eigenvalues, b.min, b.scaled_min, b.positive)).flatten(),
-)
+)]
 #if d.certificate.sdot.len() > 0 {
   table(
     columns: 2,
