@@ -122,15 +122,26 @@ def test_tune_with_report_says_where_the_simulations_are(tmp_path, monkeypatch):
     def fake_report(run, out_dir, **_kw):  # the job's simulations are not what is tested here
         return ReportFiles(html=Path(out_dir) / "report.html", pdf=Path(out_dir) / "report.pdf"), fake_job
 
+    import lyapforce.report.wording as wording
+
     monkeypatch.setattr(tune_cli, "render_simulations", lambda job: "(c) What the simulations showed: …")
     fake_job = None
+    # the first block (issue 24) comes from the job: faked here with what it prints
+    monkeypatch.setattr(wording, "first_block_text",
+                        lambda job, report=None: ["verdict: CERTIFIED: every answer below holds",
+                                                  f'  what each answer covers: "What this covers" in {report}#covers'])
+    monkeypatch.setattr(wording, "first_block", lambda job: {"ok": True})
 
     monkeypatch.setattr(tune_cli, "write_tune_report", fake_report)
     res = runner.invoke(app, ["tune", str(POINT), "--report", str(out), "-q"])
     assert res.exit_code == 0, res.output
-    line = next(s for s in res.stdout.splitlines() if s.strip().startswith("simulations and impact:"))
-    assert "not run by tune" not in line and str(out / "report.html") in line
-    assert "outside what the verdict covers" in line
+    lines = res.stdout.splitlines()
+    # tune --report opens with the job's first block, which names where the scope is; the long
+    # headline is not printed beside it
+    assert lines[0] == "verdict: CERTIFIED: every answer below holds"
+    assert lines[1] == f'  what each answer covers: "What this covers" in {out / "report.html"}#covers'
+    assert not any(s.startswith("verdict: CERTIFIED — ") for s in lines)
+    assert "(c) What the simulations showed: …" in lines
     # without --report the headline still points to where they can be run
     plain = runner.invoke(app, ["tune", str(POINT), "-q"]).stdout
     line = next(s for s in plain.splitlines() if s.strip().startswith("simulations:"))
