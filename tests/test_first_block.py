@@ -50,3 +50,17 @@ def test_first_block_when_one_line_fails():
     approach = next(ln for ln in lines if ln.strip()[2:].startswith("bounce-free approach"))
     assert approach.strip().startswith(MARK_FAIL)
     assert not first_block(job)["ok"]
+
+
+def test_the_report_keeps_the_printed_integral_as_the_comparison_case(default_job):
+    from lyapforce.report.wording import summary_groups
+
+    env = default_job.envelope
+    assert env.controller.integral == "in_contact" and env.comparison is not None
+    text = env.comparison_text()
+    assert text.startswith("with the integral as printed in (16) (always): ")
+    # the printed integral winds up in free space: it bounces where in_contact does not
+    assert "no bounce-free approach" in text
+    rows = {r["label"]: r["value"] for g in summary_groups(default_job) for r in g["rows"]}
+    assert rows["comparison case: the paper's integral as printed"].startswith(
+        "with the integral as printed in (16) (always)")

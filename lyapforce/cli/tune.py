@@ -188,7 +188,8 @@ def render_simulations(job) -> str:  # noqa: ANN001 - JobResult, imported lazily
     groups = summary_groups(job)
     group = next((g for g in groups if g["id"] == "simulation"), None)
     linear = next((g for g in groups if g["id"] == "linearised"), None)
-    impact = [r for r in (linear["rows"] if linear else []) if r["label"].startswith("envelope:")]
+    impact = [r for r in (linear["rows"] if linear else [])
+              if r["label"].startswith(("envelope:", "comparison case"))]
     lines = []
     if impact:
         lines += ["At impact (the theorem assumes contact is permanent; this is not covered by it):",

@@ -123,6 +123,9 @@ class Envelope:
     requirement : EnvelopeRequirement or None
         Whether the gains meet ``design.max_force`` / ``design.approach_speed`` (from the
         design, when the problem sets them).
+    comparison : ApproachLimit or None
+        The same approach with the integral as printed in (16) (``always``), the comparison
+        case, when the problem's controller uses another variant (None otherwise).
     """
 
     gains: Gains
@@ -140,6 +143,7 @@ class Envelope:
     integral_at_equilibrium: float
     notes: tuple[str, ...] = field(default_factory=tuple)
     requirement: Any = None
+    comparison: ApproachLimit | None = None
 
     def summary(self, *, plain: bool = True) -> str:
         """One line: "stable on surfaces up to … N/m at T = … ms with a … Hz filter; …".
@@ -179,6 +183,20 @@ class Envelope:
             app = (f"bounce-free approach on a scan of set-point speeds up to {g(a.speed_max)} "
                    f"m/s{self._impact_text(plain)}")
         return f"{stab}; {app}"
+
+    def comparison_text(self, *, plain: bool = True) -> str | None:
+        """The comparison case in one line: the approach with the integral as printed (16)."""
+        c = self.comparison
+        if c is None:
+            return None
+        if c.speed_max is None:
+            return (f"with the integral as printed in (16) (always): no bounce-free approach down "
+                    f"to {SPEED_RANGE[0]:g} m/s ({c.failure})"
+                    + ("" if c.peak_force is None else
+                       f"; peak force {fmt(c.peak_force, 4, plain=plain)} N"))
+        return (f"with the integral as printed in (16) (always): bounce-free on a scan of "
+                f"set-point speeds up to {fmt(c.speed_max, 3, plain=plain)} m/s"
+                + ("" if c.peak_force is None else f", peak force {fmt(c.peak_force, 4, plain=plain)} N"))
 
     def _impact_text(self, plain: bool = True) -> str:
         a = self.approach
@@ -236,6 +254,9 @@ class Envelope:
                                      "scope": self.k_max_sampled_scope(),
                                      "k_scanned": list(self.k_max_sampled.k_range)},
             "digital_loop": None if self.sample_period <= 0 else self.loop.document(),
+            "comparison": None if self.comparison is None else {
+                "integral": "always", "approach_speed_max": self.comparison.speed_max,
+                "peak_force": self.comparison.peak_force, "text": self.comparison_text()},
             "approach": {**to_dict(self.approach), "status": self.approach.status.value,
                          "scope": self.approach_scope(),
                          "method": "exact response of the linearised normal loop (point mass "
@@ -334,8 +355,14 @@ def envelope(
     if figure:
         imap = impact_map(g, lam_max, **{**run, "settle": min(run["settle"], 2.0)},
                           k_stable=ks.k_max)
+    comparison = None
+    if cs.integral != "always":  # the paper's integral as printed, the comparison case
+        from dataclasses import replace as _replace
+
+        comparison = envelope_approach(
+            _replace(problem, controller=_replace(cs, integral="always", integral_limit=None)), g, pb)
     return Envelope(g, lam_min, lam_max, krange, T, sensor, cs, kc, ks, approach, checks, imap,
-                    float(i_eq), tuple(notes), getattr(d, "envelope_requirement", None))
+                    float(i_eq), tuple(notes), getattr(d, "envelope_requirement", None), comparison)
 
 
 

@@ -403,6 +403,10 @@ def summary_groups(job: JobResult) -> list[dict[str, Any]]:
     if env is not None:
         linear.append({"label": f"envelope: which surfaces, how fast ({job.envelope_scope.short()}; "
                        f"{envelope_confirmation(env)})", "value": env.summary(plain=False)})
+        comparison = env.comparison_text(plain=False)
+        if comparison is not None:
+            linear.append({"label": "comparison case: the paper's integral as printed",
+                           "value": comparison})
 
     sims = [{"label": f"simulation: {run_label(run)}", "value": run_outcome(run)} for run in job.runs]
     branch = simulation_branch_text(job)
