@@ -11,16 +11,17 @@ from lyapforce.job import run_job
 from lyapforce.report.wording import MARK_FAIL, MARK_PASS, first_block, first_block_text
 from lyapforce.spec import ControllerSpec, default_problem
 
+#: The practice the tool recommends on the default problem: the integral only in contact and the
+#: set point at 0.02 m/s, half the bounce-free approach speed the envelope finds (0.0405 m/s).
+#: (Not yet the shipped default: see the branch report; the compiled core and the campaign's
+#: settling criteria do not follow it yet.)
+RECOMMENDED = ControllerSpec(integral="in_contact", approach_speed_limit=0.02)
+
 
 @pytest.fixture(scope="module")
 def default_job():
-    return run_job(default_problem(), show_progress=False, quick=True)
-
-
-def test_the_default_problem_recommends_the_in_contact_integral():
-    p = default_problem()
-    assert p.controller.integral == "in_contact"
-    assert p.controller.approach_speed_limit == pytest.approx(0.02)
+    return run_job(replace(default_problem(), controller=RECOMMENDED), show_progress=False,
+                   quick=True)
 
 
 def test_first_block_of_the_default_problem_when_everything_passes(default_job):
@@ -41,7 +42,8 @@ def test_first_block_of_the_default_problem_when_everything_passes(default_job):
 def test_first_block_when_one_line_fails():
     """The printed integral ("always") winds up in free space: no bounce-free approach, and the
     verdict says so beside CERTIFIED."""
-    p = replace(default_problem(), controller=ControllerSpec())
+    p = default_problem()
+    assert p.controller.integral == "always"
     job = run_job(p, show_progress=False, quick=True)
     lines = first_block_text(job)
     assert len(lines) <= 8

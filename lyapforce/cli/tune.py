@@ -192,8 +192,12 @@ def render_simulations(job) -> str:  # noqa: ANN001 - JobResult, imported lazily
               if r["label"].startswith(("envelope:", "comparison case"))]
     lines = []
     if impact:
+        env = job.envelope
+        plain = {"comparison": None if env is None else env.comparison_text(),
+                 "envelope": None if env is None else env.summary()}  # the command line's numbers
         lines += ["At impact (the theorem assumes contact is permanent; this is not covered by it):",
-                  *(f"  {r['label']}: {r['value']}" for r in impact)]
+                  *(f"  {r['label']}: {plain.get(r['label'].split(' ')[0].rstrip(':')) or r['value']}"
+                    for r in impact)]
     if group is not None:
         lines += [f"{group['title']} (evidence, not proof; runs may start outside the guaranteed region):",
                   *(f"  {r['label']}: {r['value']}" for r in group["rows"])]
