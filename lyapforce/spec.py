@@ -1588,8 +1588,14 @@ def problem_json_schema() -> dict[str, Any]:
             entry = of_kind(i.kind, i.range)
             if i.doc:
                 entry["description"] = i.doc
-            if (table, i.name) == ("workspace", "method"):
-                entry["enum"] = list(BOUNDS_METHODS)
+            choices = {("workspace", "method"): BOUNDS_METHODS,
+                       ("sensor", "filter"): SENSOR_FILTERS,
+                       ("controller", "integral"): INTEGRAL_VARIANTS,
+                       ("controller", "computation_delay"): COMPUTATION_DELAYS}.get((table, i.name))
+            if choices is not None:  # the values the loader admits, and no others
+                entry["enum"] = list(choices)
+                entry.pop("minimum", None)
+                entry.pop("maximum", None)
             default = i.default
             if isinstance(default, Range):
                 default = {"min": default.lo, "max": default.hi}

@@ -200,8 +200,9 @@ def test_schema_knows_the_new_keys():
 
     sch = problem_json_schema()
     props = sch["properties"]
-    assert "filter" in props["sensor"]["properties"]
-    assert "computation_delay" in props["controller"]["properties"]
+    assert props["sensor"]["properties"]["filter"]["enum"] == ["digital", "analog"]
+    assert props["controller"]["properties"]["computation_delay"]["enum"] == [0, 1]
+    assert props["controller"]["properties"]["integral"]["enum"] == ["always", "in_contact", "clamped"]
 
 
 # --------------------------------------------------------------------------- tune vs envelope
