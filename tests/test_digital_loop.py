@@ -262,6 +262,8 @@ def test_the_sample_period_constraint_is_the_envelopes_scan(tmp_path):
     # the envelope's note says the loss lies inside the range, not "on the stiffest surfaces"
     assert any("loses stability inside the problem's stiffness range" in n for n in env.notes)
     assert env.to_dict()["k_max_sampled_detail"]["k_scanned"] == [1.0, 1.0e10]
+    assert env.to_dict()["scope"]["k_scanned"] == {"approach": [2.0e3, 3.8e6],
+                                                   "k_max_sampled": [1.0, 1.0e10]}
 
 
 def test_no_gains_meeting_the_requirements_exits_1_not_2():

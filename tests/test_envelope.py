@@ -976,5 +976,8 @@ def test_envelope_json_scope_is_the_scope_object_of_every_output():
     import json
 
     scope = json.loads(r.stdout)["scope"]
+    # the one scope object, and the stiffness ranges actually scanned (issue 24)
+    k_scanned = scope.pop("k_scanned")
     assert scope == ENVELOPE_ISOTROPIC.document()
+    assert k_scanned == {"approach": [1.0e4, 4.0e4], "k_max_sampled": [1.0, 1.0e10]}
     assert scope["group"] == "linearised" and scope["covers_robot"] is False

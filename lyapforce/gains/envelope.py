@@ -241,7 +241,11 @@ class Envelope:
             "k_max_sampled": self.k_max_sampled.k_max,
             "approach_speed_max": self.approach.speed_max,
             "summary": self.summary(),
-            "scope": self.scope.document(),
+            # the one scope object, plus the stiffness ranges actually scanned: the approach over
+            # the problem's [k_min, k_max], k_max_sampled over its own (wider) scan range
+            "scope": {**self.scope.document(),
+                      "k_scanned": {"approach": list(self.stiffness_range),
+                                    "k_max_sampled": list(self.k_max_sampled.k_range)}},
             "gains": to_dict(self.gains),
             "lambda_min": self.lambda_min,
             "lambda_max": self.lambda_max,
