@@ -335,3 +335,17 @@ def test_the_approach_requirement_is_judged_on_the_envelopes_number(tmp_path):
     assert 0.0056 < v_env < 0.0058  # the two requirements straddle the envelope's limit
     assert results[0.0056][0] and results[0.0056][2].startswith("design requirement met")
     assert not results[0.0058][0] and results[0.0058][2].startswith("design requirement NOT met")
+
+
+def test_envelope_refuses_a_delay_too_long_to_analyse_with_exit_2(tmp_path):
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    path = tmp_path / "case.toml"
+    path.write_text(_CASE_SAMPLE_PERIOD.replace("delay_samples = 2", "delay_samples = 500"),
+                    encoding="utf-8")
+    r = CliRunner().invoke(app, ["envelope", str(path), "--no-confirm", "-q"])
+    assert r.exit_code == 2 and "Traceback" not in r.output
+    assert ("sensor.delay_samples: a 500-sample delay makes each spectral radius a 512 x 512 "
+            "eigenvalue problem") in r.output
