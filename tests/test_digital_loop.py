@@ -349,3 +349,18 @@ def test_envelope_refuses_a_delay_too_long_to_analyse_with_exit_2(tmp_path):
     assert r.exit_code == 2 and "Traceback" not in r.output
     assert ("sensor.delay_samples: a 500-sample delay makes each spectral radius a 512 x 512 "
             "eigenvalue problem") in r.output
+
+
+def test_a_budget_that_runs_out_exits_3():
+    import typer
+
+    from lyapforce.cli._common import EXIT_INCOMPLETE, guarded
+    from lyapforce.errors import ProofBudgetError
+
+    @guarded
+    def cmd() -> None:
+        raise ProofBudgetError("the box budget ran out")
+
+    with pytest.raises(typer.Exit) as e:
+        cmd()
+    assert e.value.exit_code == EXIT_INCOMPLETE == 3

@@ -23,6 +23,7 @@ from lyapforce.errors import (
     BoundsCoverageWarning,
     InfeasibleError,
     LyapforceError,
+    ProofBudgetError,
     SolverInaccurateWarning,
     SpecError,
     interrupted,
@@ -245,6 +246,8 @@ def guarded(fn: F) -> F:
             raise typer.Exit(BROKEN_PIPE) from None
         except InfeasibleError as exc:  # no gains meet the requirements: "not met", not bad input
             fail(_as_given(exc), code=EXIT_NOT_MET)
+        except ProofBudgetError as exc:  # a budget ran out before the answer was complete
+            fail(_as_given(exc), code=EXIT_INCOMPLETE)
         except LyapforceError as exc:
             fail(_as_given(exc))
         except (np.linalg.LinAlgError, FloatingPointError) as exc:
