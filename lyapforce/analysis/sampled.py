@@ -882,8 +882,13 @@ def max_sample_period(
     SamplePeriodLimit
     """
     sensor, delay = _parts(loop, sensor, delay)
+    capped = ""
     if sensor is not None and sensor.cutoff_hz is not None:
-        t_max = min(float(t_max), 0.5 / float(sensor.cutoff_hz) * (1.0 - 1e-9))
+        t_nyq = 0.5 / float(sensor.cutoff_hz) * (1.0 - 1e-9)
+        if t_nyq < float(t_max):
+            t_max = t_nyq
+            capped = (f"; the scan ends at T = 1/(2 f_c) = {t_nyq:.4g} s, where the filter's "
+                      f"cut-off reaches the Nyquist frequency")
     lo_t, hi_t = _period(t_min), _period(t_max)
     if lo_t >= hi_t:
         raise SpecError("t_min", f"t_min = {lo_t!r} must be below t_max = {hi_t!r}.")
@@ -906,7 +911,7 @@ def max_sample_period(
             extra.append(math.sqrt(band[0] * band[1]))
     # The one geometric-scan-then-bisection search (shared with envelope.k_max_sampled).
     good, good_v, bad, bad_v = first_loss(stable, lo_t, hi_t, rtol, ratio=ratio, extra=extra)
-    how = scan_method(ratio)
+    how = scan_method(ratio) + capped
     if good is None:
         return SamplePeriodLimit(0.0, None, bad_v, bool(delay), (0.0, lo_t), how)
     if bad is None:

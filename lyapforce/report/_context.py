@@ -208,8 +208,13 @@ def _share(count: int, share: float) -> str:
     return f"{count} points: {fmt(100.0 * share, 3)} % of the stable set"
 
 
-def _period(limit: Any) -> float | None:
-    return None if limit is None else limit.max_period
+def _period_text(limit: Any) -> str:
+    """The largest stable T, said as a lower bound when no loss was found up to the scan's end."""
+    if limit is None:
+        return fmt(None)
+    if limit.outside is None:
+        return f"at least {fmt(limit.max_period)} (no loss of stability up to the end of the scan)"
+    return fmt(limit.max_period)
 
 
 def _beyond(job: JobResult) -> dict[str, Any] | None:
@@ -258,9 +263,9 @@ def _beyond(job: JobResult) -> dict[str, Any] | None:
         {"label": "the controller's period T (s)", "value": "continuous (T = 0)" if b.sample_period == 0 else fmt(b.sample_period)},
         {"label": "the digital loop", "value": "continuous-time controller" if b.digital_loop is None
          else b.digital_loop.describe()},
-        {"label": "largest stable T of this digital loop (s)", "value": fmt(_period(b.period_limit))},
+        {"label": "largest stable T of this digital loop (s)", "value": _period_text(b.period_limit)},
         {"label": "largest stable T of this loop with a one-sample computation delay (s)",
-         "value": fmt(_period(b.period_limit_delay))},
+         "value": _period_text(b.period_limit_delay)},
     ]
     return {
         "scopes": {

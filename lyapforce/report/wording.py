@@ -552,10 +552,12 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
             ", ".join(parts) + f" (f_d = {f(f_d, unit='N')}; {limit})")
 
     if T > 0 and b is not None and b.period_limit is not None:
-        tm = b.period_limit.max_period
+        lim = b.period_limit
+        tm = lim.max_period
+        atleast = "at least " if lim.outside is None else ""  # stable up to the scan's end
         add("sampled-data margin", tm > T,
-            f"T = {f(T, unit='s')}, largest stable T of this loop {f(tm, unit='s')}"
-            + (f" ({f(tm / T, 3)} × T)" if tm > 0 else ""))
+            f"T = {f(T, unit='s')}, largest stable T of this loop {atleast}{f(tm, unit='s')}"
+            + (f" ({atleast}{f(tm / T, 3)} × T)" if tm > 0 else ""))
 
     failed = [ln for ln in lines if ln["ok"] is False]
     if job.certified and not failed:
