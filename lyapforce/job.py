@@ -64,6 +64,7 @@ from lyapforce.analysis.conditions import (
     certified_region,
     linearized_decay_rate,
 )
+from lyapforce.analysis.digital_loop import DigitalLoop
 from lyapforce.analysis.grid import GainGrid
 from lyapforce.analysis.linear import (
     LinearizedVerdict,
@@ -252,6 +253,10 @@ class Beyond:
         What each linearised result covers (all: B and k frozen in time).
     attraction_scope : Scope
         What the region of attraction covers (the theorem's scope: it comes from V (29)).
+    digital_loop : DigitalLoop, optional
+        The problem's digital loop (None in continuous time); ``period_limit`` is of that loop
+        (its sensor and computation delay), ``period_limit_delay`` of it with a one-sample
+        computation delay.
     """
 
     comparison: RegionComparison
@@ -270,6 +275,7 @@ class Beyond:
     polytopic_scope: Scope = POLYTOPIC_ISOTROPIC
     sampled_scope: Scope = SAMPLED_DATA_ISOTROPIC
     attraction_scope: Scope = field(default_factory=lambda: theorem_scope(BoundsKind.GIVEN))
+    digital_loop: Any = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -725,9 +731,14 @@ def _beyond_stage(
         notes.append(f"region of attraction: {exc}")
 
     limits: list[SamplePeriodLimit | None] = []
-    for delay in (False, True):
+    T = float(problem.simulation.sample_period)
+    # The problem's digital loop (its sensor chain and computation delay), then the same loop
+    # with a one-sample computation delay.
+    sensor = problem.sensor if T > 0 else None
+    own_delay = bool(problem.controller.computation_delay)
+    for delay in (own_delay, True):
         try:
-            limits.append(max_sample_period(gains, pb, env, delay=delay))
+            limits.append(max_sample_period(gains, pb, env, delay=delay, sensor=sensor))
         except LyapforceError as exc:
             notes.append(f"largest sample period (delay={delay}): {exc}")
             limits.append(None)
@@ -743,6 +754,7 @@ def _beyond_stage(
         period_limit=limits[0],
         period_limit_delay=limits[1],
         polytopic_region=POLYTOPIC_REGION_SKIPPED,
+        digital_loop=DigitalLoop.from_problem(problem) if T > 0 else None,
         notes=tuple(notes),
         polytopic_scope=POLYTOPIC_ALIGNED if pc is not None and pc.vertices == "aligned" else POLYTOPIC_ISOTROPIC,
         attraction_scope=theorem_scope(kind, certified=certified),

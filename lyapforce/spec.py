@@ -48,7 +48,12 @@ __all__ = [
     "SensorSpec",
     "ControllerSpec",
     "INTEGRAL_VARIANTS",
+    "COMPUTATION_DELAYS",
+    "IntegralVariant",
+    "SensorFilter",
+    "SENSOR_FILTERS",
     "Problem",
+    "check_delay_within_run",
     "Kind",
     "FieldInfo",
     "NumberRange",
@@ -1000,14 +1005,28 @@ class SimulationSpec:
 
 
 # --------------------------------------------------------------------------- sensor, controller
+class SensorFilter(enum.Enum):
+    """Where the force sensor's low-pass filter acts (``[sensor] filter``)."""
+
+    DIGITAL = "digital"
+    ANALOG = "analog"
+
+
+#: The values of ``sensor.filter``.
+SENSOR_FILTERS = tuple(v.value for v in SensorFilter)
+
+
 @dataclass(frozen=True)
 class SensorSpec:
     """The force sensor of the digital loop: low-pass filter, transport delay, noise.
 
     Used by the sampled-data analysis and the envelope (:mod:`lyapforce.analysis.sampled`,
     :mod:`lyapforce.gains.envelope`) and by digital simulations (:class:`lyapforce.simulation.simulate.SensorModel`).
-    The filter acts on the sampled force: its ZOH equivalent, updated with the current sample
-    (first order: ``y_j = y_{j-1} + a (f_j - y_{j-1})``, ``a = 1 - exp(-2π f_c T)``).
+    ``filter = "digital"``: the filter acts on the sampled force, its ZOH equivalent updated
+    with the current sample (first order: ``y_j = y_{j-1} + a (f_j - y_{j-1})``,
+    ``a = 1 - exp(-2π f_c T)``), after the delay. ``filter = "analog"``: the filter acts in
+    continuous time on the contact force before the sampler (a hardware anti-aliasing stage),
+    so its state is part of the ZOH-discretised plant; the delay follows the sampler.
 
     Parameters
     ----------
@@ -1024,6 +1043,9 @@ class SensorSpec:
         Transport delay d of the force signal, whole samples (>= 0).
     noise_std : float
         White measurement noise per component, N (>= 0; simulations only).
+    filter : {"digital", "analog"}
+        Where the low-pass filter acts: ``digital`` on the samples (firmware), ``analog`` in
+        continuous time on the force before the sampler (hardware).
     """
 
     cutoff_hz: float | None = _within(0.0, exclusive=True, default=None)
@@ -1031,6 +1053,7 @@ class SensorSpec:
     damping: float = _within(0.0, exclusive=True, default=0.7071067811865476)
     delay_samples: int = _within(0.0, default=0)
     noise_std: float = _within(0.0, default=0.0)
+    filter: str = "digital"
 
     def __post_init__(self) -> None:
         if self.cutoff_hz is not None:
@@ -1048,6 +1071,19 @@ class SensorSpec:
             )
         _set(self, "delay_samples", int(_checked(self, "sensor", "delay_samples")))
         _set(self, "noise_std", _checked(self, "sensor", "noise_std", unit="N"))
+        f = self.filter.value if isinstance(self.filter, SensorFilter) else self.filter
+        if f not in SENSOR_FILTERS:
+            raise SpecError(
+                "sensor.filter",
+                f"unknown filter {shown(self.filter)}; choose one of {', '.join(SENSOR_FILTERS)} "
+                "(digital: on the samples; analog: in continuous time before the sampler).",
+            )
+        _set(self, "filter", f)
+
+    @property
+    def analog(self) -> bool:
+        """Whether the filter acts in continuous time before the sampler (and there is one)."""
+        return self.cutoff_hz is not None and self.filter == SensorFilter.ANALOG.value
 
     def check_period(
         self,
@@ -1086,8 +1122,24 @@ class SensorSpec:
             )
 
 
+class IntegralVariant(enum.Enum):
+    """The force integral of the law (16) in free space (``[controller] integral``).
+
+    Defined once: :class:`ControllerSpec` validates against it, the digital loop
+    (:class:`lyapforce.analysis.digital_loop.DigitalLoop`), the simulation and the approach
+    runs read it.
+    """
+
+    ALWAYS = "always"
+    IN_CONTACT = "in_contact"
+    CLAMPED = "clamped"
+
+
 #: Force-integral variants of the law (16) in free space, see :class:`ControllerSpec`.
-INTEGRAL_VARIANTS = ("always", "in_contact", "clamped")
+INTEGRAL_VARIANTS = tuple(v.value for v in IntegralVariant)
+
+#: The values of ``controller.computation_delay``, samples.
+COMPUTATION_DELAYS = (0, 1)
 
 
 @dataclass(frozen=True)
@@ -1113,14 +1165,27 @@ class ControllerSpec:
     approach_speed_limit : float, optional
         Largest speed of the position set point, m/s: x_d moves from the start towards
         ``task.position`` at this speed (left out: it steps there at once).
+    computation_delay : int
+        Samples between sampling and applying the command: 0 (the command computed from
+        sample j is applied at t_j) or 1 (applied at t_{j+1}, a one-sample computation delay).
     """
 
     integral: str = "always"
     integral_limit: float | None = _within(0.0, exclusive=True, default=None)
     contact_threshold: float | None = _within(0.0, exclusive=True, default=None)
     approach_speed_limit: float | None = _within(0.0, exclusive=True, default=None)
+    computation_delay: int = 0
 
     def __post_init__(self) -> None:
+        if isinstance(self.integral, IntegralVariant):
+            _set(self, "integral", self.integral.value)
+        cd = self.computation_delay
+        if isinstance(cd, bool) or cd not in COMPUTATION_DELAYS:
+            raise SpecError(
+                "controller.computation_delay",
+                f"must be 0 or 1 samples (the command of sample j applied at j or j+1), got {shown(cd)}.",
+            )
+        _set(self, "computation_delay", int(cd))
         if self.integral not in INTEGRAL_VARIANTS:
             raise SpecError(
                 "controller.integral",
@@ -1163,6 +1228,36 @@ class ControllerSpec:
             Desired normal force, N.
         """
         return float(self.contact_threshold) if self.contact_threshold is not None else 0.1 * f_dn
+
+
+def check_delay_within_run(delay_samples: int, T: float, duration: float,
+                           field_name: str = "sensor.delay_samples") -> None:
+    """Refuse a sensor delay longer than the run, with the delay in seconds and the run's length.
+
+    A delay of d samples is ``d T`` s; a run of ``duration`` s never sees a force sample that
+    arrives later, and the loop's state (a shift register of d samples) would cost memory and
+    time for nothing.
+
+    Parameters
+    ----------
+    delay_samples : int
+        d, samples.
+    T : float
+        Sample period, s (0: continuous time; the delay is refused elsewhere).
+    duration : float
+        Length of the run, s.
+    field_name : str
+        Where d comes from (``sensor.delay_samples``, ``--delay-samples``).
+    """
+    if T <= 0 or delay_samples <= 0:
+        return
+    if delay_samples * T > duration:
+        raise SpecError(
+            field_name,
+            f"{delay_samples:,} samples at T = {T:g} s is a delay of {delay_samples * T:g} s, longer "
+            f"than the run of {duration:g} s (simulation.duration): no force sample would reach the "
+            f"controller. A real sensor delays by a few samples; at most {int(duration / T):,} here.",
+        )
 
 
 # --------------------------------------------------------------------------- problem
@@ -1233,6 +1328,8 @@ class Problem:
                 f"{self.robot.name} --dof 6 ...`.",
             )
         self.sensor.check_period(self.simulation.sample_period)
+        check_delay_within_run(self.sensor.delay_samples, self.simulation.sample_period,
+                               self.simulation.duration)
         mf = self.design.max_force
         if mf is not None and mf <= self.task.force:
             raise SpecError(
@@ -1677,10 +1774,16 @@ def problem_json_schema() -> dict[str, Any]:
             entry = of_kind(i.kind, i.range)
             if i.doc:
                 entry["description"] = i.doc
-            if (table, i.name) == ("workspace", "method"):
-                entry["enum"] = list(BOUNDS_METHODS)
-            if (table, i.name) == ("robot", "dof"):
-                entry["enum"] = sorted({d for e in catalogue.BUILTIN_ROBOTS for d in e.dofs} | set(catalogue.URDF_DOFS))
+            choices = {("workspace", "method"): BOUNDS_METHODS,
+                       ("sensor", "filter"): SENSOR_FILTERS,
+                       ("controller", "integral"): INTEGRAL_VARIANTS,
+                       ("controller", "computation_delay"): COMPUTATION_DELAYS,
+                       ("robot", "dof"): sorted({d for e in catalogue.BUILTIN_ROBOTS for d in e.dofs}
+                                                | set(catalogue.URDF_DOFS))}.get((table, i.name))
+            if choices is not None:  # the values the loader admits, and no others
+                entry["enum"] = list(choices)
+                entry.pop("minimum", None)
+                entry.pop("maximum", None)
             default = i.default
             if isinstance(default, Range):
                 default = {"min": default.lo, "max": default.hi}
@@ -1755,4 +1858,6 @@ def _jsonable(value: Any) -> Any:
         return int(value)
     if isinstance(value, (np.bool_,)):
         return bool(value)
+    if isinstance(value, enum.Enum):
+        return value.value
     return value

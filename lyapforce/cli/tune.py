@@ -17,6 +17,7 @@ from typing import Any
 import typer
 
 from lyapforce.cli._common import (
+    EXIT_NOT_MET,
     JsonFlag,
     Overrides,
     ProblemArg,
@@ -187,18 +188,24 @@ def render_simulations(job) -> str:  # noqa: ANN001 - JobResult, imported lazily
     groups = summary_groups(job)
     group = next((g for g in groups if g["id"] == "simulation"), None)
     linear = next((g for g in groups if g["id"] == "linearised"), None)
-    impact = [r for r in (linear["rows"] if linear else []) if r["label"].startswith("envelope:")]
+    impact = [r for r in (linear["rows"] if linear else [])
+              if r["label"].startswith(("envelope:", "comparison case"))]
     lines = []
     if impact:
+        env = job.envelope
+        plain = {"comparison": None if env is None else env.comparison_text(),
+                 "envelope": None if env is None else env.summary()}  # the command line's numbers
         lines += ["At impact (the theorem assumes contact is permanent; this is not covered by it):",
-                  *(f"  {r['label']}: {r['value']}" for r in impact)]
+                  *(f"  {r['label']}: {plain.get(r['label'].split(' ')[0].rstrip(':')) or r['value']}"
+                    for r in impact)]
     if group is not None:
         lines += [f"{group['title']} (evidence, not proof; runs may start outside the guaranteed region):",
                   *(f"  {r['label']}: {r['value']}" for r in group["rows"])]
     return "\n".join(lines)
 
 
-def render_tune(run: Design, region=None, report: Path | None = None) -> str:  # noqa: ANN001
+def render_tune(run: Design, region=None, report: Path | None = None, *,  # noqa: ANN001
+                headline: bool = True) -> str:
     """Human-readable summary of a tuned :class:`~lyapforce.gains.workflow.Design`.
 
     The headline (verdict, scope, assumptions, guaranteed region), then gains, ρ, margins,
@@ -212,6 +219,9 @@ def render_tune(run: Design, region=None, report: Path | None = None) -> str:  #
         :func:`guaranteed_region` of the design, for the headline.
     report : Path, optional
         The ``--report`` folder (the headline says the simulations are there).
+    headline : bool
+        Start with the headline (False: ``tune --report`` prints the job's first block,
+        :func:`lyapforce.report.wording.first_block_text`, in its place).
 
     Returns
     -------
@@ -223,8 +233,7 @@ def render_tune(run: Design, region=None, report: Path | None = None) -> str:  #
     kmin, kmax = r.stiffness
     roa, e_max = region if region is not None else (None, None)
     lines = [
-        render_headline(run, roa, e_max, report),
-        "",
+        *([render_headline(run, roa, e_max, report), ""] if headline else []),
         f"problem: {run.problem.name}",
         f"bounds ({run.bounds.kind}): {bounds_text(b)}; stiffness k in [{num(kmin)}, {num(kmax)}] N/m",
         *_bounds_note(run.bounds.kind),
@@ -281,8 +290,9 @@ def _requirement_lines(run: Design) -> list[str]:
         head += (" (limits narrowed to meet it: " + ", ".join(req.changed_limits)
                  + "; the problem file's limits are unchanged)")
     a = req.approach
-    upto = ("at every set-point speed up to" if a.status.value == "passes at every speed scanned"
-            else "up to set-point speed")
+    upto = ("on the whole scan of set-point speeds, up to"
+            if a.status.value == "passes at every speed scanned"
+            else "on a scan of set-point speeds up to")
     got = ("no bounce-free approach" if a.speed_max is None else
            f"bounce-free approach {upto} {num(a.speed_max, 'm/s', 4)}"
            + (f", peak force {num(a.peak_force, 'N', 4)}" if a.peak_force is not None else "")
@@ -377,17 +387,24 @@ def tune_command(
     seconds = (t1 - t0, time.perf_counter() - t1)  # the report's timing table shows them
     if as_json:
         emit_json(tune_json(run))
-    else:
+    elif report is None:
         typer.echo(render_tune(run, guaranteed_region(run), report))
     if report is not None:
         files, job = write_tune_report(run, report, problem_file=problem_file, quiet=quiet, seconds=seconds)
-        if not as_json:  # the headline's evidence from the simulations, now that they ran
+        from lyapforce.report.wording import first_block, first_block_text
+
+        if not as_json:  # the first block answers the user's questions from the whole job
+            typer.echo("\n".join(first_block_text(job, str(Path(report) / "report.html"))))
+            typer.echo("")
+            typer.echo(render_tune(run, guaranteed_region(run), report, headline=False))
             typer.echo("")
             typer.echo(render_simulations(job))
         # With --json, stdout holds only the JSON document: the paths go to stderr.
         typer.echo(
             f"report written to {files.html}, {files.pdf} and {Path(report) / REPORT_JSON}", err=as_json
         )
+        if not as_json and not first_block(job)["ok"]:
+            raise typer.Exit(EXIT_NOT_MET)  # an answer of the first block fails: "not met"
 
 
 def tune_json(run: Design) -> dict:

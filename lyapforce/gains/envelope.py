@@ -58,24 +58,25 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from lyapforce.analysis.closedloop import inertia_range, stiffness_range
+from lyapforce.analysis.digital_loop import DigitalLoop
 from lyapforce.analysis.stiffness import (
     STIFFNESS_RANGE,
     SampledStiffnessLimit,
     k_max_continuous,
     k_max_sampled,
 )
-from lyapforce.errors import SpecError
+from lyapforce.runtime.numfmt import fmt
 from lyapforce.simulation.approach import (
     SPEED_RANGE,
     ApproachCheck,
     ApproachLimit,
     ImpactMap,
     _approach_loop,
-    approach_speed_max,
     confirm_approach,
+    envelope_approach,
     impact_map,
 )
-from lyapforce.spec import ControllerSpec, Gains, Problem, SensorSpec, to_dict
+from lyapforce.spec import ControllerSpec, Gains, IntegralVariant, Problem, SensorSpec, to_dict
 from lyapforce.status import EnvelopeStatus
 
 __all__ = [
@@ -122,6 +123,9 @@ class Envelope:
     requirement : EnvelopeRequirement or None
         Whether the gains meet ``design.max_force`` / ``design.approach_speed`` (from the
         design, when the problem sets them).
+    comparison : ApproachLimit or None
+        The same approach with the integral as printed in (16) (``always``), the comparison
+        case, when the problem's controller uses another variant (None otherwise).
     """
 
     gains: Gains
@@ -139,26 +143,33 @@ class Envelope:
     integral_at_equilibrium: float
     notes: tuple[str, ...] = field(default_factory=tuple)
     requirement: Any = None
+    comparison: ApproachLimit | None = None
 
-    def summary(self) -> str:
-        """One line: "stable on surfaces up to … N/m at T = … ms with a … Hz filter; …"."""
+    def summary(self, *, plain: bool = True) -> str:
+        """One line: "stable on surfaces up to … N/m at T = … ms with a … Hz filter; …".
+
+        ``plain``: the command line's number style; False: the reports' (the one formatter,
+        :func:`lyapforce.runtime.numfmt.fmt`, so a report never prints ``3.58e+07`` beside
+        ``3.581 × 10⁷``).
+        """
+        def g(v: float) -> str:
+            return fmt(v, 3, plain=plain)
+
         ks = self.k_max_sampled
         if self.sample_period <= 0:
             kc = self.k_max_continuous
             stab = ("stable on surfaces of every stiffness (continuous time)" if kc is None
-                    else f"stable on surfaces up to {kc:.3g} N/m (continuous time)")
+                    else f"stable on surfaces up to {g(kc)} N/m (continuous time)")
         elif ks.status is EnvelopeStatus.UNSTABLE:
             stab = f"unstable on every surface at T = {self.sample_period * 1e3:g} ms"
         else:
-            top = (f"up to {ks.k_max:.3g} N/m" if ks.k_max is not None
+            top = (f"up to {g(ks.k_max)} N/m" if ks.k_max is not None
                    else f"beyond {STIFFNESS_RANGE[1]:.0e} N/m")
             stab = f"stable on surfaces {top} at T = {self.sample_period * 1e3:g} ms"
-            s = self.sensor
-            filt = (f"with a {s.cutoff_hz:g} Hz filter" if s.cutoff_hz is not None
-                    else "with no force filter")
-            if s.delay_samples:
-                filt += f" and a {s.delay_samples}-sample delay"
-            stab += " " + filt
+            loop = self.loop  # the same words as DigitalLoop.describe, the loop of every figure
+            stab += " with " + loop.sensor_words()
+            if loop.delay:
+                stab += " and a 1-sample computation delay"
         a = self.approach
         if a.unstable_loop is not None:
             app = f"no approach: {a.failure}"
@@ -166,16 +177,32 @@ class Envelope:
             app = (f"no bounce-free approach down to {SPEED_RANGE[0]:g} m/s "
                    f"({a.integral} integral: {a.failure})")
         elif a.status is EnvelopeStatus.ABOVE_RANGE:
-            app = (f"bounce-free approach at every set-point speed up to {a.speed_max:.3g} m/s "
-                   f"scanned{self._impact_text()}")
+            app = (f"bounce-free approach on the whole scan of set-point speeds, up to "
+                   f"{g(a.speed_max)} m/s{self._impact_text(plain)}")
         else:
-            app = f"bounce-free approach up to {a.speed_max:.3g} m/s{self._impact_text()}"
+            app = (f"bounce-free approach on a scan of set-point speeds up to {g(a.speed_max)} "
+                   f"m/s{self._impact_text(plain)}")
         return f"{stab}; {app}"
 
-    def _impact_text(self) -> str:
+    def comparison_text(self, *, plain: bool = True) -> str | None:
+        """The comparison case in one line: the approach with the integral as printed (16)."""
+        c = self.comparison
+        if c is None:
+            return None
+        if c.speed_max is None:
+            return (f"with the integral as printed in (16) (always): no bounce-free approach down "
+                    f"to {SPEED_RANGE[0]:g} m/s ({c.failure})"
+                    + ("" if c.peak_force is None else
+                       f"; peak force {fmt(c.peak_force, 4, plain=plain)} N"))
+        return (f"with the integral as printed in (16) (always): bounce-free on a scan of "
+                f"set-point speeds up to {fmt(c.speed_max, 3, plain=plain)} m/s"
+                + ("" if c.peak_force is None else f", peak force {fmt(c.peak_force, 4, plain=plain)} N"))
+
+    def _impact_text(self, plain: bool = True) -> str:
         a = self.approach
-        vi = "" if a.impact_speed is None else f", impact at {a.impact_speed:.3g} m/s"
-        return f" (set point from {a.start_offset * 1e3:.3g} mm off the surface{vi})"
+        vi = ("" if a.impact_speed is None else
+              f", impact at {fmt(a.impact_speed, 3, plain=plain)} m/s")
+        return f" (set point from {fmt(a.start_offset * 1e3, 3, plain=plain)} mm off the surface{vi})"
 
     def approach_scope(self) -> str:
         """What ``approach_speed_max`` is: the set-point speed from the start offset."""
@@ -191,15 +218,15 @@ class Envelope:
         """What loop ``k_max_sampled`` covers: ZOH at T, the force filter and delay given."""
         if self.sample_period <= 0:
             return "continuous-time controller: no digital loop"
-        s = self.sensor
-        filt = ("no force filter" if s.cutoff_hz is None else
-                f"a {s.cutoff_hz:g} Hz force filter of order {s.filter_order}"
-                + (f" (damping {s.damping:g})" if s.filter_order == 2 else ""))
-        dly = (f"a {s.delay_samples}-sample transport delay on the force signal"
-               if s.delay_samples else "no transport delay on the force signal")
-        return (f"the digital loop with zero-order hold at T = {self.sample_period * 1e3:g} ms, "
-                f"{filt} and {dly}; no computation/command delay (the command acts at the "
-                f"sample it is computed from); isotropic β in [λ_m, λ_M]")
+        lo, hi = self.k_max_sampled.k_range
+        return (f"{self.loop.describe()[:-1]}; isotropic β in [λ_m, λ_M]; k scanned over "
+                f"[{lo:.4g}, {hi:.4g}] N/m (first loss on the scan)")
+
+    @property
+    def loop(self) -> DigitalLoop:
+        """The digital loop of every digital figure of this envelope."""
+        return DigitalLoop(self.sample_period, self.sensor, self.controller.computation_delay,
+                           IntegralVariant(self.controller.integral), self.controller)
 
     @property
     def scope(self) -> Any:
@@ -214,7 +241,11 @@ class Envelope:
             "k_max_sampled": self.k_max_sampled.k_max,
             "approach_speed_max": self.approach.speed_max,
             "summary": self.summary(),
-            "scope": self.scope.document(),
+            # the one scope object, plus the stiffness ranges actually scanned: the approach over
+            # the problem's [k_min, k_max], k_max_sampled over its own (wider) scan range
+            "scope": {**self.scope.document(),
+                      "k_scanned": {"approach": list(self.stiffness_range),
+                                    "k_max_sampled": list(self.k_max_sampled.k_range)}},
             "gains": to_dict(self.gains),
             "lambda_min": self.lambda_min,
             "lambda_max": self.lambda_max,
@@ -224,7 +255,12 @@ class Envelope:
             "controller": to_dict(self.controller),
             "k_max_sampled_detail": {**to_dict(self.k_max_sampled),
                                      "status": self.k_max_sampled.status.value,
-                                     "scope": self.k_max_sampled_scope()},
+                                     "scope": self.k_max_sampled_scope(),
+                                     "k_scanned": list(self.k_max_sampled.k_range)},
+            "digital_loop": None if self.sample_period <= 0 else self.loop.document(),
+            "comparison": None if self.comparison is None else {
+                "integral": "always", "approach_speed_max": self.comparison.speed_max,
+                "peak_force": self.comparison.peak_force, "text": self.comparison_text()},
             "approach": {**to_dict(self.approach), "status": self.approach.status.value,
                          "scope": self.approach_scope(),
                          "method": "exact response of the linearised normal loop (point mass "
@@ -288,16 +324,14 @@ def envelope(
         notes.append("λ_m was not given: a fraction of λ_M stands in for it.")
     notes.append("Controller: " + cs.free_space_note(float(problem.task.force)))
     kc = k_max_continuous(g, pb)
-    ks = k_max_sampled(g, pb, T, sensor=sensor)
+    loop = DigitalLoop.from_problem(problem) if T > 0 else None
+    ks = k_max_sampled(g, pb, T, loop=loop)
     run = _approach_loop(problem)
     if T <= 0:
         notes.append(f"continuous-time controller: the approach is analysed with a "
                      f"{run['T'] * 1e3:g} ms digital loop standing in for it, and not confirmed by "
                      "nonlinear simulation.")
-    if run["start_offset"] <= 0:
-        raise SpecError("simulation.start_offset", "the envelope's approach starts off the "
-                        "surface: give a start offset > 0 m.")
-    approach = approach_speed_max(g, pb, krange, **run, max_force=problem.design.max_force)
+    approach = envelope_approach(problem, g, pb)  # the requirement is judged on the same object
     if problem.design.max_force is None:
         notes.append("design.max_force is not set: only a loss of contact limits the approach.")
     f_dn, depth = run["f_dn"], run["setpoint_depth"]
@@ -308,8 +342,15 @@ def envelope(
             f"equilibrium (12)-(13) needs ({i_eq:.4g} N s): the clamp stops the loop short of f_d."
         )
     if ks.status is EnvelopeStatus.BOUNDED and ks.k_max is not None and ks.k_max < krange[1]:
-        notes.append(f"the digital loop is unstable on the stiffest surfaces of the problem "
-                     f"(k_max = {krange[1]:g} N/m > {ks.k_max:.4g} N/m).")
+        if ks.k_max < krange[0]:
+            notes.append(f"the digital loop is unstable from below the problem's softest surface: "
+                         f"stability is first lost at k = {ks.k_max:.4g} N/m < k_min = "
+                         f"{krange[0]:g} N/m (first loss on the scan).")
+        else:
+            notes.append(f"the digital loop loses stability inside the problem's stiffness range: "
+                         f"first loss at k = {ks.k_max:.4g} N/m, within [{krange[0]:g}, "
+                         f"{krange[1]:g}] N/m (first loss on the scan; it may be stable again "
+                         f"above).")
     checks = confirm_approach(problem, g, approach) if confirm and T > 0 else ()
     if checks and not all(c.agrees for c in checks):
         notes.append("a nonlinear simulation disagrees with the linearised approach limit "
@@ -318,8 +359,14 @@ def envelope(
     if figure:
         imap = impact_map(g, lam_max, **{**run, "settle": min(run["settle"], 2.0)},
                           k_stable=ks.k_max)
+    comparison = None
+    if cs.integral != "always":  # the paper's integral as printed, the comparison case
+        from dataclasses import replace as _replace
+
+        comparison = envelope_approach(
+            _replace(problem, controller=_replace(cs, integral="always", integral_limit=None)), g, pb)
     return Envelope(g, lam_min, lam_max, krange, T, sensor, cs, kc, ks, approach, checks, imap,
-                    float(i_eq), tuple(notes), getattr(d, "envelope_requirement", None))
+                    float(i_eq), tuple(notes), getattr(d, "envelope_requirement", None), comparison)
 
 
 

@@ -24,6 +24,7 @@ from lyapforce.report.wording import (
     block_description,
     campaign_sampled_text,
     design_texts,
+    first_block,
     polytopic_status_text,
     simulation_branch_text,
     summary_groups,
@@ -207,8 +208,13 @@ def _share(count: int, share: float) -> str:
     return f"{count} points: {fmt(100.0 * share, 3)} % of the stable set"
 
 
-def _period(limit: Any) -> float | None:
-    return None if limit is None else limit.max_period
+def _period_text(limit: Any) -> str:
+    """The largest stable T, said as a lower bound when no loss was found up to the scan's end."""
+    if limit is None:
+        return fmt(None)
+    if limit.outside is None:
+        return f"at least {fmt(limit.max_period)} (no loss of stability up to the end of the scan)"
+    return fmt(limit.max_period)
 
 
 def _beyond(job: JobResult) -> dict[str, Any] | None:
@@ -225,7 +231,12 @@ def _beyond(job: JobResult) -> dict[str, Any] | None:
         {"label": "certified by (41)–(43) with Φ = 0 (their verdict on the linearised loop)", "value": _share(rc.certified_linear_count, rc.certified_linear_share)},
         {"label": "certified but not stable (must be 0)", "value": str(rc.certified_unstable)},
         {"label": "linearised loop at the chosen gains, B in [λ_m, λ_M], k in [k_min, k_max]", "value": "stable" if lv.stable else "UNSTABLE"},
-        {"label": f"largest real part of a pole, worst over {lv.samples} (B, k) samples (1/s)", "value": fmt(lv.max_real_part)},
+        # the decay rate tune prints, from the same samples (one number, one sample count)
+        ({"label": f"worst-case linearised decay rate over {job.decay_rate.samples} (B, k) samples "
+                   "(1/s; −max Re λ)", "value": fmt(job.decay_rate.rate)}
+         if job.decay_rate is not None else
+         {"label": f"largest real part of a pole, worst over {lv.samples} (B, k) samples (1/s)",
+          "value": fmt(lv.max_real_part)}),
         {"label": "closed-form Routh–Hurwitz verdict for B = βI", "value": "stable" if lv.isotropic_exact else "UNSTABLE"},
     ]
     ok = pc is not None and pc.certified
@@ -249,8 +260,11 @@ def _beyond(job: JobResult) -> dict[str, Any] | None:
     ]
     sampled = [
         {"label": "the controller's period T (s)", "value": "continuous (T = 0)" if b.sample_period == 0 else fmt(b.sample_period)},
-        {"label": "largest stable T, zero-order hold (s)", "value": fmt(_period(b.period_limit))},
-        {"label": "largest stable T, zero-order hold and a one-sample delay (s)", "value": fmt(_period(b.period_limit_delay))},
+        {"label": "the digital loop", "value": "continuous-time controller" if b.digital_loop is None
+         else b.digital_loop.describe()},
+        {"label": "largest stable T of this digital loop (s)", "value": _period_text(b.period_limit)},
+        {"label": "largest stable T of this loop with a one-sample computation delay (s)",
+         "value": _period_text(b.period_limit_delay)},
     ]
     return {
         "scopes": {
@@ -337,7 +351,7 @@ def _envelope(job: JobResult) -> dict[str, Any] | None:
         "loop; horizontal line: the largest approach speed without bounce."
     )
     return {
-        "summary": env.summary(),
+        "summary": env.summary(plain=False),
         "scope": envelope_scope_text(env, job.envelope_scope),
         "numbers": numbers,
         "checks": checks,
@@ -401,6 +415,7 @@ def build_context(job: JobResult) -> dict[str, Any]:
     beyond = _beyond(job)
     return {
         "summary": summary_groups(job),
+        "first_block": first_block(job),
         "scope": job.scope.describe(),
         "simulation_scope": (job.runs[0].scope if job.runs else SIMULATED).describe(),
         "sections": [{"id": i, "title": t} for i, t in SECTIONS],

@@ -81,7 +81,13 @@
 ]
 
 = Summary
-#verdict-box(d.certified, d.verdict)
+#verdict-box(d.first_block.ok, d.first_block.headline)
+#for l in d.first_block.lines [
+  - #l.mark *#l.question*: #l.answer
+]
+#text(8.5pt, fill: luma(70))[What each answer covers: "What this covers", below.]
+== What this covers
+#d.verdict
 Controller: the parallel force/position law (16) of Chiaverini and Siciliano,
 #eqn("16", $ u = -k_D dot(x) + k_P Delta x + g(x) + f_d + k_F Delta f + k_I integral_0^t Delta f dif tau $)
 acting on the arm in operational space (2) in contact with a frictionless elastic plane (8):
@@ -190,11 +196,13 @@ and stiffness and its eigenvalues are computed with `numpy.linalg.eigvalsh`; it 
 positive definite when its diagonal is positive and the smallest eigenvalue of the unit-free
 Jacobi-scaled matrix $D^(-1\/2) M D^(-1\/2)$, $D = "diag" M$, is at least #d.certificate.rtol.
 Verified: *#d.certificate.verified*.
-#table(
-  columns: (auto, 1.4fr, 2fr, auto, auto, auto),
-  ..th([matrix], [what it is], [eigenvalues], [smallest], [smallest, Jacobi-scaled], [positive definite]),
+// Relative widths, not `auto`: an auto column sized by its longest cell squeezed the
+// description to one word a line.
+#text(8.5pt)[#table(
+  columns: (1.5fr, 2.2fr, 1.8fr, 0.9fr, 0.9fr, 0.8fr),
+  ..th([matrix], [what it is], [eigenvalues], [smallest], [smallest, scaled], [pos. def.]),
   ..d.certificate.blocks.map(b => (raw(b.name), b.description, b.eigenvalues, b.min, b.scaled_min, b.positive)).flatten(),
-)
+)]
 #if d.certificate.sdot.len() > 0 {
   table(
     columns: 2,
