@@ -413,6 +413,15 @@ class ChainEvaluator:
         self.p_frame = _avec(chain.p_frame)
         self.support = [chain.support(j) for j in range(3)]
         self.eye = arb_mat([[1, 0, 0], [0, 1, 0], [0, 0, 1]])
+        # -- for the matrix-level path (:meth:`_evaluate_forms`): columns and exact masks
+        self.p_place_col = [_acol(p) for p in chain.p_place]
+        self.axis_col = [_acol(a) for a in chain.axis]
+        self.lever_col = [_acol(v) for v in chain.lever]
+        self.p_frame_col = _acol(chain.p_frame)
+        self.armature_diag = _amat(np.diag(chain.armature))
+        self.matrix_level = all(chain.revolute) and all(
+            np.array_equal(I, np.asarray(I).T) for I in chain.inertia
+        )
 
     # -- placements
     def _frames(self, q: Vec) -> tuple[list[arb_mat], list[Vec], list[Vec]]:
@@ -464,8 +473,21 @@ class ChainEvaluator:
         f = self.c.frame_joint
         return _add(ow[f], _matvec(Rw[f], self.p_frame))
 
-    def evaluate(self, q: Vec, *, derivatives: bool = True, inertia: bool = True) -> Kinematics:
-        """Enclosures of ``p``, ``J`` (and ``∂J/∂q``, ``B_Q``, ``∂B_Q/∂q``) over the box ``q``."""
+    def evaluate(
+        self, q: Vec, *, derivatives: bool = True, inertia: bool = True, reference: bool = False
+    ) -> Kinematics:
+        """Enclosures of ``p``, ``J`` (and ``∂J/∂q``, ``B_Q``, ``∂B_Q/∂q``) over the box ``q``.
+
+        With second-order forms (:class:`QMat`) for ``q`` and an all-revolute chain, the whole
+        computation runs at the matrix level (:meth:`_evaluate_forms`, about 4x faster);
+        ``reference=True`` keeps the entry-by-entry evaluation below, the reference it is
+        tested against.
+        """
+        if (
+            not reference and derivatives and inertia and self.matrix_level
+            and all(isinstance(x, QMat) for x in q)
+        ):
+            return self._evaluate_forms(q)
         c = self.c
         Rw, ow, zw = self._frames(q)
         f = c.frame_joint
@@ -543,6 +565,137 @@ class ChainEvaluator:
         for i in range(3):
             M[i, i] = M[i, i] + float(c.armature[i])
         return Kinematics(p=p, J=J, dJ=dJ, M=M, dM=tuple(dM) if derivatives else None)  # type: ignore[arg-type]
+
+    # -- the matrix-level path
+    def _evaluate_forms(self, q: list[QMat]) -> Kinematics:
+        r""":meth:`evaluate` of an all-revolute chain in second-order forms, matrix by matrix.
+
+        The same functions as the entry-by-entry evaluation, in whole-matrix products of
+        forms (``z × v = [z]_× v`` with the skew form ``[z]_×``, built coefficient by
+        coefficient), with two exact identities that replace most of its cross products:
+
+        * ``∂J_k/∂q_m = z_m × J_k`` when joint ``m`` supports joint ``k`` (the derivatives
+          ``∂z_k = z_m × z_k`` and ``∂(p − o_k) = z_m × (p − o_k)`` of the reference, combined
+          by the Jacobi identity ``(a × b) × c + b × (a × c) = a × (b × c)``), and
+          ``∂J_k/∂q_m = z_k × J_m`` otherwise (only ``p`` moves); likewise for the centre of
+          mass Jacobians ``J_{v,j}``;
+        * the rotational part of ``∂B_Q/∂q_m``,
+          ``∂J_ωᵀ I_w J_ω + J_ωᵀ I_w ∂J_ω + J_ωᵀ ([z_m]_× I_w − I_w [z_m]_×) J_ω``, equals
+          ``−(N G + (N G)ᵀ)`` with ``G = ([z_m]_× J_ω)ᵀ I_w J_ω`` and ``N`` the diagonal
+          0/1 matrix of the columns ``∂J_ω`` leaves at zero (as ``[z_m]_×ᵀ = −[z_m]_×`` and
+          ``I_w = R I Rᵀ`` is symmetric, which ``matrix_level`` checks of ``I``).
+
+        Every operation is one of :class:`QMat`'s (python-flint ball arithmetic, outward
+        rounded), so the results enclose the same functions as the reference; their
+        remainders differ from the reference's only by the order of evaluation.
+        """
+        c = self.c
+        sup = self.support
+        Rw: list = [None] * 3
+        ow: list = [None] * 3
+        zw: list = [None] * 3
+        for i in range(3):
+            par = c.parent[i]
+            Rpar = self.eye if par < 0 else Rw[par]
+            Rpre = Rpar * self.R_place[i]
+            o = Rpar * self.p_place_col[i]
+            if par >= 0:
+                o = ow[par] + o
+            s, co = q[i].sin_cos()
+            Rj = self.eye + self.K[i] * s + self.K2[i] * (1 - co)  # Rodrigues, as _frames
+            Rw[i] = Rpre * Rj
+            ow[i] = o
+            zw[i] = Rpre * self.axis_col[i]
+        W = [_skew_col(z) for z in zw]
+        f = c.frame_joint
+        pf = ow[f] + Rw[f] * self.p_frame_col
+        J = self._point_jacobian_m(pf, f, ow, W)
+        dJ = tuple(self._d_point_jacobian_m(J, f, m, W) for m in range(3))
+        Zc = _hstack(zw)
+        M = self.armature_diag
+        dM: list = [None, None, None]
+        for j in range(3):
+            cm = ow[j] + Rw[j] * self.lever_col[j]
+            Jv = self._point_jacobian_m(cm, j, ow, W)
+            Jw = Zc * _mask([k in sup[j] for k in range(3)])
+            Iw = (Rw[j] * self.inertia[j]) * Rw[j].transpose()
+            IJw = Iw * Jw
+            M = M + (Jv.transpose() * Jv) * self.mass[j] + Jw.transpose() * IJw
+            for m in sup[j]:
+                dJv = self._d_point_jacobian_m(Jv, j, m, W)
+                t1 = dJv.transpose() * Jv
+                G = (W[m] * Jw).transpose() * IJw
+                NG = _mask([not (k in sup[j] and m in sup[k] and k != m) for k in range(3)]) * G
+                term = (t1 + t1.transpose()) * self.mass[j] - (NG + NG.transpose())
+                dM[m] = term if dM[m] is None else dM[m] + term
+        zero = arb_mat(3, 3)
+        dM = [zero if d is None else d for d in dM]
+        p = [pf[i, 0] for i in range(3)]
+        return Kinematics(p=p, J=J, dJ=dJ, M=M, dM=tuple(dM))  # type: ignore[arg-type]
+
+    def _point_jacobian_m(self, a, body: int, ow: list, W: list):  # noqa: ANN001, ANN202
+        """``[z_k × (a − o_k)]_k`` (zero for the joints not supporting ``body``), a 3×3 form."""
+        return _hstack([W[k] * (a - ow[k]) if k in self.support[body] else None for k in range(3)])
+
+    def _d_point_jacobian_m(self, A, body: int, m: int, W: list):  # noqa: ANN001, ANN202
+        """``∂A/∂q_m`` of the point Jacobian ``A`` of a point of ``body`` (see
+        :meth:`_evaluate_forms`): column ``k`` is ``z_m × A_k`` if ``m`` supports ``k``,
+        ``z_k × A_m`` if not (both supporting ``body``), else zero."""
+        sup = self.support
+        if m not in sup[body]:
+            return arb_mat(3, 3)
+        out = (W[m] * A) * _mask([k in sup[body] and m in sup[k] for k in range(3)])
+        Am = None
+        for k in sup[body]:
+            if m not in sup[k]:
+                if Am is None:
+                    Am = A * _UNIT_COL[m]
+                out = out + (W[k] * Am) * _UNIT_ROW[k]
+        return out
+
+
+_UNIT_COL = [arb_mat([[1 if i == k else 0] for i in range(3)]) for k in range(3)]
+_UNIT_ROW = [arb_mat([[1 if i == k else 0 for i in range(3)]]) for k in range(3)]
+_MASKS: dict = {}
+
+
+def _mask(keep: list) -> arb_mat:
+    """The exact diagonal 0/1 matrix keeping the columns (or rows) where ``keep`` is true."""
+    key = tuple(bool(v) for v in keep)
+    if key not in _MASKS:
+        _MASKS[key] = arb_mat([[1 if (i == j and key[i]) else 0 for j in range(3)] for i in range(3)])
+    return _MASKS[key]
+
+
+def _hstack(cols: list):  # noqa: ANN202 - QMat or arb_mat
+    """The 3×3 matrix (form) whose columns are the 3×1 forms or matrices ``cols`` (None: 0),
+    as ``Σ_k col_k e_kᵀ`` (exact: products by 0 and 1)."""
+    out = None
+    for k, col in enumerate(cols):
+        if col is None:
+            continue
+        t = col * _UNIT_ROW[k]
+        out = t if out is None else out + t
+    return arb_mat(3, 3) if out is None else out
+
+
+def _skew_entries(v: arb_mat) -> arb_mat:
+    z = arb(0)
+    a, b, c = v[0, 0], v[1, 0], v[2, 0]
+    return arb_mat([[z, -c, b], [c, z, -a], [-b, a, z]])
+
+
+def _skew_col(v):  # noqa: ANN001, ANN202 - QMat or arb_mat
+    """``[v]_×`` (``[v]_× w = v × w``) of a 3×1 form or ball column, coefficient by coefficient
+    (the map is linear and its entries are ±entries of ``v``: exact, remainder included)."""
+    if not isinstance(v, QMat):
+        return _skew_entries(v)
+    return v._new(_skew_entries(v.c), [_skew_entries(a) for a in v.l],
+                  [_skew_entries(a) for a in v.p], _skew_entries(v.r))
+
+
+def _acol(v: np.ndarray) -> arb_mat:
+    return arb_mat([[float(c)] for c in np.asarray(v, dtype=float)])
 
 
 def _np_skew(a: np.ndarray) -> np.ndarray:
