@@ -12,9 +12,17 @@ Rows:
   show how time and gap grow with the box size.
 * the cold compile time of the proof's compiled kernels: there are none (the interval
   arithmetic is python-flint's arb, a compiled C library), so the row says so.
+* one branch (``left_up``, the costliest) of the default box, proved with the chain's
+  second-order forms evaluated matrix by matrix (the default) and, as its peer, with the
+  entry-by-entry evaluation it replaced (``ChainEvaluator(matrix_level=False)``): a
+  **self-comparison** (the same search, the previous implementation), CPU time of this
+  process, the two runs back to back.
 
-The peer ratio is proof time / sampled-estimate time (``compute_bounds`` with its defaults
-on the same box), the cost of turning the estimate into a proof.
+The peer ratio of the box rows is proof time / sampled-estimate time (``compute_bounds``
+with its defaults on the same box), the cost of turning the estimate into a proof, also a
+self-comparison. Every row's note gives the machine's load average (1 min) before and after
+it ran: the machine may be shared, and the proof's targets are for a quiet machine
+(≤ 10 s wall) and for a load of 4 (inside the default 120 s budget).
 
 Measured (2 cores shared with other jobs, load average 2.5-4; wall and CPU of the proof,
 every branch): with the interval inverse of J, the ×0.1 box took 2390 boxes (CPU 17 s), the
@@ -31,20 +39,35 @@ target on λ_m, λ_M, Φ (σ_min(J) proved positive), on a quiet machine (load a
 from __future__ import annotations
 
 import dataclasses
+import functools
+import os
 import resource
 import time
+from unittest import mock
 
 import numpy as np
 from _row import Row
 
+from lyapforce.plant import proof
 from lyapforce.plant.bounds import compute_bounds
-from lyapforce.plant.proof import ProofBudgetError, proven_bounds
+from lyapforce.plant.intervals import ChainEvaluator
+from lyapforce.plant.proof import DEFAULT_TIME_LIMIT, ProofBudgetError, proven_bounds
 from lyapforce.plant.robots import ur5
 from lyapforce.spec import default_problem
 
 TOL = 0.05
 TIME_LIMIT_S = 60.0
 SCALES = (0.05, 0.1, 0.25, 0.5)
+#: The proof's wall-time target on a quiet machine (issue 23), s.
+QUIET_TARGET_S = 10.0
+#: Below this 1-min load average the machine counts as quiet for the target.
+QUIET_LOAD = 1.5
+#: The branch timed against the entry-by-entry evaluation (the costliest on the default box).
+PEER_BRANCH = "left_up"
+
+
+def _load() -> float:
+    return os.getloadavg()[0]
 
 
 def _scaled(ws, s: float):  # noqa: ANN001, ANN202
@@ -60,36 +83,75 @@ def _cpu() -> float:
     return me.ru_utime + me.ru_stime + ch.ru_utime + ch.ru_stime
 
 
-def _row(robot, ws, label: str) -> Row:  # noqa: ANN001
+def _row(robot, ws, label: str, time_limit: float = TIME_LIMIT_S, quiet_target: bool = False) -> Row:  # noqa: ANN001
+    load0 = _load()
     t0 = time.perf_counter()
     sampled = compute_bounds(robot, ws, show_progress=False)
     t_sampled = time.perf_counter() - t0
     t0, c0 = time.perf_counter(), _cpu()
     try:
-        p = proven_bounds(robot, ws, tol=TOL, time_limit=TIME_LIMIT_S, sampled=sampled)
+        p = proven_bounds(robot, ws, tol=TOL, time_limit=time_limit, sampled=sampled)
         status = "within tol"
     except ProofBudgetError as exc:
         p = exc.partial
         status = "budget ran out"
     t = time.perf_counter() - t0 + t_sampled
     cpu = _cpu() - c0 + t_sampled
+    load = f"load {load0:.1f} -> {_load():.1f}"
+    # the quiet-machine target only counts on a quiet machine; otherwise the budget's
+    limit = QUIET_TARGET_S if quiet_target and load0 < QUIET_LOAD else time_limit
+    target = (f"<= {QUIET_TARGET_S:g} s quiet, <= {time_limit:g} s loaded; gaps <= {100 * TOL:g} %"
+              if quiet_target else f"<= {time_limit:g} s, gaps <= {100 * TOL:g} %")
     if p is None:
-        return Row(label, t, "s", f"<= {TIME_LIMIT_S:g} s, gaps <= {100 * TOL:g} %", False,
-                   note=f"budget ran out before any complete partition; CPU {cpu:.1f} s")
-    met = status == "within tol" and t <= TIME_LIMIT_S and max(p.gap_lambda_max, p.gap_phi) <= TOL
+        return Row(label, t, "s", target, False,
+                   note=f"budget ran out before any complete partition; CPU {cpu:.1f} s; {load}")
+    met = status == "within tol" and t <= limit and max(p.gap_lambda_max, p.gap_phi) <= TOL
     return Row(
         label,
         t,
         "s",
-        f"<= {TIME_LIMIT_S:g} s, gaps <= {100 * TOL:g} %",
+        target,
         met,
         ratio=t / t_sampled,
         self_peer=True,
         note=(
+            f"peer: the sampled estimate (self); {load}; judged against {limit:g} s; "
             f"{status}; CPU {cpu:.1f} s; {p.boxes} boxes; gap lambda_max {100 * p.gap_lambda_max:.2f} %, "
             f"phi {100 * p.gap_phi:.2f} %, lambda_min {100 * p.gap_lambda_min:.2f} %, "
             f"sigma {100 * p.gap_sigma_min_J:.2f} %; proven lambda_max {p.lambda_max:.4g} "
             f"(sampled {sampled.lambda_max:.4g}) kg, phi {p.phi:.4g} (sampled {sampled.phi:.4g}) kg"
+        ),
+    )
+
+
+def _one_branch(robot, ws, matrix_level: bool) -> tuple[float, float, int]:  # noqa: ANN001
+    """CPU and wall seconds and boxes of the proof of one branch (this process only)."""
+    ws = dataclasses.replace(ws, branch=PEER_BRANCH)
+    sampled = compute_bounds(robot, ws, show_progress=False)
+    ev = functools.partial(ChainEvaluator, matrix_level=matrix_level)
+    with mock.patch.object(proof, "ChainEvaluator", ev):
+        t0, c0 = time.perf_counter(), time.process_time()
+        try:
+            p = proven_bounds(robot, ws, tol=TOL, time_limit=600.0, sampled=sampled)
+        except ProofBudgetError as exc:
+            p = exc.partial
+        return time.process_time() - c0, time.perf_counter() - t0, (p.boxes if p is not None else -1)
+
+
+def _branch_row(robot, ws) -> Row:  # noqa: ANN001
+    load0 = _load()
+    cpu_new, wall_new, n_new = _one_branch(robot, ws, True)
+    cpu_old, wall_old, n_old = _one_branch(robot, ws, False)
+    return Row(
+        f"proof UR5 default box, branch {PEER_BRANCH}, CPU",
+        cpu_new,
+        "s",
+        ratio=cpu_new / cpu_old,
+        self_peer=True,
+        note=(
+            f"peer: the entry-by-entry second-order forms, the previous implementation (self); "
+            f"load {load0:.1f} -> {_load():.1f}; matrix-level {cpu_new:.1f} s CPU ({wall_new:.1f} s wall, "
+            f"{n_new} boxes), entry by entry {cpu_old:.1f} s CPU ({wall_old:.1f} s wall, {n_old} boxes)"
         ),
     )
 
@@ -100,5 +162,6 @@ def rows() -> list[Row]:
     out = [Row("proof compiled kernels, cold compile", 0.0, "s",
                note="none: the proof's interval arithmetic is python-flint's arb (compiled C)")]
     out += [_row(robot, _scaled(ws, s), f"proof UR5 box x{s:g}") for s in SCALES]
-    out.append(_row(robot, ws, "proof UR5 default box"))
+    out.append(_row(robot, ws, "proof UR5 default box", DEFAULT_TIME_LIMIT, quiet_target=True))
+    out.append(_branch_row(robot, ws))
     return out

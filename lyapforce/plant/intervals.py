@@ -398,9 +398,18 @@ class Kinematics:
 
 
 class ChainEvaluator:
-    """Evaluates a :class:`Chain` in ball arithmetic (constants converted once)."""
+    """Evaluates a :class:`Chain` in ball arithmetic (constants converted once).
 
-    def __init__(self, chain: Chain) -> None:
+    Parameters
+    ----------
+    chain : Chain
+    matrix_level : bool
+        Evaluate second-order forms matrix by matrix (:meth:`_evaluate_forms`) when the chain
+        allows it (all joints revolute, symmetric link inertias); False keeps the
+        entry-by-entry evaluation everywhere (the reference, for tests and benchmarks).
+    """
+
+    def __init__(self, chain: Chain, *, matrix_level: bool = True) -> None:
         self.c = chain
         self.R_place = [_amat(R) for R in chain.R_place]
         self.p_place = [_avec(p) for p in chain.p_place]
@@ -419,7 +428,7 @@ class ChainEvaluator:
         self.lever_col = [_acol(v) for v in chain.lever]
         self.p_frame_col = _acol(chain.p_frame)
         self.armature_diag = _amat(np.diag(chain.armature))
-        self.matrix_level = all(chain.revolute) and all(
+        self.matrix_level = bool(matrix_level) and all(chain.revolute) and all(
             np.array_equal(I, np.asarray(I).T) for I in chain.inertia
         )
 
@@ -761,11 +770,8 @@ class QMat:
 
     def quad(self):  # noqa: ANN201
         if self._quad is None:
-            w = self.ctx[1]
-            q = self.p[0] * w[0]
-            for j in range(1, 6):
-                q = q + self.p[j] * w[j]
-            self._quad = q
+            w, p = self.ctx[1], self.p
+            self._quad = p[0] * w[0] + p[1] * w[1] + p[2] * w[2] + p[3] * w[3] + p[4] * w[4] + p[5] * w[5]
         return self._quad
 
     def dev(self):  # noqa: ANN201
@@ -833,13 +839,21 @@ class QMat:
     def __mul__(self, o) -> QMat:  # noqa: ANN001
         if not isinstance(o, QMat):  # a constant: exact scaling
             return self._new(self.c * o, [a * o for a in self.l], [a * o for a in self.p], self.r * o)
-        cX, cY, lX, lY = self.c, o.c, self.l, o.l
+        cX, cY = self.c, o.c
+        x0, x1, x2 = self.l
+        y0, y1, y2 = o.l
+        pX, pY = self.p, o.p
         c = cX * cY
-        l = [cX * b + a * cY for a, b in zip(lX, lY, strict=True)]  # noqa: E741
-        p = []
-        for j, (k, n) in enumerate(_PAIRS):
-            cross = lX[k] * lY[k] if k == n else lX[k] * lY[n] + lX[n] * lY[k]
-            p.append(cX * o.p[j] + self.p[j] * cY + cross)
+        l = [cX * y0 + x0 * cY, cX * y1 + x1 * cY, cX * y2 + x2 * cY]  # noqa: E741
+        # the pairs of _PAIRS, unrolled: (0,0) (0,1) (0,2) (1,1) (1,2) (2,2)
+        p = [
+            cX * pY[0] + pX[0] * cY + x0 * y0,
+            cX * pY[1] + pX[1] * cY + (x0 * y1 + x1 * y0),
+            cX * pY[2] + pX[2] * cY + (x0 * y2 + x2 * y0),
+            cX * pY[3] + pX[3] * cY + x1 * y1,
+            cX * pY[4] + pX[4] * cY + (x1 * y2 + x2 * y1),
+            cX * pY[5] + pX[5] * cY + x2 * y2,
+        ]
         LX, PX, LY, PY = self.lin(), self.quad(), o.lin(), o.quad()
         # (c + L + P)_X ρ_Y + ρ_X Y + L_X P_Y + P_X (L_Y + P_Y): the terms of order three and up
         r = (cX + LX + PX) * o.r + self.r * (cY + o.dev()) + LX * PY + PX * (LY + PY)

@@ -724,8 +724,9 @@ def _operational(J: arb_mat, M: arb_mat, dJ, dM) -> tuple[arb_mat, arb_mat, tupl
     B = Jit * M * Jinv
     D = []
     for i in range(3):
-        dJx = dJ[0] * Jinv[0, i] + dJ[1] * Jinv[1, i] + dJ[2] * Jinv[2, i]
-        dMx = dM[0] * Jinv[0, i] + dM[1] * Jinv[1, i] + dM[2] * Jinv[2, i]
+        a0, a1, a2 = Jinv[0, i], Jinv[1, i], Jinv[2, i]  # each entry (and its form's parts) once
+        dJx = dJ[0] * a0 + dJ[1] * a1 + dJ[2] * a2
+        dMx = dM[0] * a0 + dM[1] * a1 + dM[2] * a2
         K = B * dJx * Jinv
         D.append(Jit * dMx * Jinv - K - K.transpose())
     return Jinv, B, tuple(D)
