@@ -34,6 +34,17 @@ target on λ_m, λ_M, Φ (σ_min(J) proved positive), on a quiet machine (load a
 3.8 s (32 boxes), ×0.1 3.6 s (108), ×0.25 8.0 s (600), ×0.5 18.5 s (1722), the default box
 34.7 s wall, 56 s CPU (4900 boxes), all within 5 % (default box: λ_M 3.27 %, Φ 5.00 %,
 λ_m 5.00 %; σ_min(J) 30 %, not refined for).
+
+With the chain's forms evaluated matrix by matrix (issue 23), on a machine shared by other
+sessions (load 6-13, so CPU seconds are the comparable number; interleaved runs), the branch
+``left_up`` of the default box (2227 boxes, same bounds to 4 digits): 20.5, 22.1, 18.7 s CPU
+against 36.1, 33.7, 29.6 s entry by entry, 0.61 of it (1.6x). The whole default box
+(``bounds --robot ur5 --proof --json``, default 120 s budget) ran out of the budget at loads
+7-14 with either (35 s CPU for 3028 boxes against 61 s for 3196), so the quiet-machine target
+(≤ 10 s wall, about 4 ms CPU a box over the ~4900 boxes on 2 cores) stays open: a box costs
+about 8-9 ms CPU, of which the forms' chain 37 %, the operational-space forms
+(``_operational``) 18 %, the inverse-free eigenvalue tests 17 % (a py-spy sample: arb
+arithmetic 33 %, interpreted Python 27 % + runtime 8 %, python-flint wrappers 17 %, numpy 14 %).
 """
 
 from __future__ import annotations

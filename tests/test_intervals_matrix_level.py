@@ -79,6 +79,8 @@ def test_the_matrix_level_path_is_the_one_taken(arm):
         assert called == [1]
     finally:
         del ev._evaluate_forms
+    # the switch the benchmark's entry-by-entry peer uses
+    assert not ChainEvaluator(ev.c, matrix_level=False).matrix_level
 
 
 def test_matrix_level_encloses_points_and_meets_the_reference_at_points(arm):

@@ -28,6 +28,15 @@ The evaluator is written once for any number type with ``+``, ``−``, ``×`` an
 arb balls (enclosures over a box, or at a point), :class:`DNum` jets (derivatives), and
 :class:`QMat` second-order Taylor forms over a joint box, in which :mod:`lyapforce.plant.proof`
 runs the whole computation so that dependent quantities stay correlated.
+
+For second-order forms of an all-revolute chain (the proof's hot path), a second evaluator
+(``ChainEvaluator._evaluate_forms``) computes the same functions in whole-matrix products of
+forms instead of entry by entry: cross products as products with skew forms, ``∂J/∂q`` and
+``∂B_Q/∂q`` rearranged by exact identities (the Jacobi identity of the cross product, the
+skew-symmetry of ``[z]_×`` and the symmetry of ``R I Rᵀ``). Every operation is still one
+of :class:`QMat`'s, i.e. python-flint ball arithmetic; the entry-by-entry evaluation stays
+as the reference (``evaluate(..., reference=True)``, ``ChainEvaluator(matrix_level=False)``)
+that the tests compare it with.
 """
 
 from __future__ import annotations
@@ -626,7 +635,7 @@ class ChainEvaluator:
         for j in range(3):
             cm = ow[j] + Rw[j] * self.lever_col[j]
             Jv = self._point_jacobian_m(cm, j, ow, W)
-            Jw = Zc * _mask([k in sup[j] for k in range(3)])
+            Jw = _masked(Zc, [k in sup[j] for k in range(3)])
             Iw = (Rw[j] * self.inertia[j]) * Rw[j].transpose()
             IJw = Iw * Jw
             M = M + (Jv.transpose() * Jv) * self.mass[j] + Jw.transpose() * IJw
@@ -634,8 +643,10 @@ class ChainEvaluator:
                 dJv = self._d_point_jacobian_m(Jv, j, m, W)
                 t1 = dJv.transpose() * Jv
                 G = (W[m] * Jw).transpose() * IJw
-                NG = _mask([not (k in sup[j] and m in sup[k] and k != m) for k in range(3)]) * G
-                term = (t1 + t1.transpose()) * self.mass[j] - (NG + NG.transpose())
+                NG = _masked(G, [not (k in sup[j] and m in sup[k] and k != m) for k in range(3)], left=True)
+                term = (t1 + t1.transpose()) * self.mass[j]
+                if NG is not None:
+                    term = term - (NG + NG.transpose())
                 dM[m] = term if dM[m] is None else dM[m] + term
         zero = arb_mat(3, 3)
         dM = [zero if d is None else d for d in dM]
@@ -653,19 +664,31 @@ class ChainEvaluator:
         sup = self.support
         if m not in sup[body]:
             return arb_mat(3, 3)
-        out = (W[m] * A) * _mask([k in sup[body] and m in sup[k] for k in range(3)])
+        out = _masked(W[m] * A, [k in sup[body] and m in sup[k] for k in range(3)])
         Am = None
         for k in sup[body]:
             if m not in sup[k]:
                 if Am is None:
                     Am = A * _UNIT_COL[m]
-                out = out + (W[k] * Am) * _UNIT_ROW[k]
-        return out
+                t = (W[k] * Am) * _UNIT_ROW[k]
+                out = t if out is None else out + t
+        return arb_mat(3, 3) if out is None else out
 
 
 _UNIT_COL = [arb_mat([[1 if i == k else 0] for i in range(3)]) for k in range(3)]
 _UNIT_ROW = [arb_mat([[1 if i == k else 0 for i in range(3)]]) for k in range(3)]
 _MASKS: dict = {}
+
+
+def _masked(X, keep: list, left: bool = False):  # noqa: ANN001, ANN202
+    """``X D`` (``D X`` if ``left``) with ``D = diag(keep)`` the 0/1 mask of :func:`_mask`;
+    ``X`` itself when every entry is kept (the product by the identity is exact), None (zero)
+    when none is."""
+    if all(keep):
+        return X
+    if not any(keep):
+        return None
+    return _mask(keep) * X if left else X * _mask(keep)
 
 
 def _mask(keep: list) -> arb_mat:
