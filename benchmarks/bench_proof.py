@@ -40,7 +40,11 @@ sessions (load 6-13, so CPU seconds are the comparable number; interleaved runs)
 ``left_up`` of the default box (2227 boxes, same bounds to 4 digits): 20.5, 22.1, 18.7 s CPU
 against 36.1, 33.7, 29.6 s entry by entry, 0.61 of it (1.6x). The whole default box
 (``bounds --robot ur5 --proof --json``, default 120 s budget) ran out of the budget at loads
-7-14 with either (35 s CPU for 3028 boxes against 61 s for 3196), so the quiet-machine target
+7-14 with either (35 s CPU for 3028 boxes against 61 s for 3196); with ``--time-limit 900``
+it finished within 5 % in 125 s wall, 69 s CPU and 190 s, 78 s CPU (5038 boxes) against
+173 s, 106 s CPU and 219 s, 99 s CPU (5032 boxes) entry by entry (load 6-9, two interleaved
+rounds; the command's CPU includes the sampled estimate and the joint-box construction,
+which did not change). So the quiet-machine target
 (≤ 10 s wall, about 4 ms CPU a box over the ~4900 boxes on 2 cores) stays open: a box costs
 about 8-9 ms CPU, of which the forms' chain 37 %, the operational-space forms
 (``_operational``) 18 %, the inverse-free eigenvalue tests 17 % (a py-spy sample: arb
