@@ -62,7 +62,7 @@ _LAZY: dict[str, tuple[str, ...]] = {
     "plant.robots": ('OperationalState', 'PointRobot', 'Robot', 'load_robot',),
     "plant.bounds": ('BoundsResult', 'compute_bounds', 'plant_bounds_for',),
     "plant.proof": ('ProvenBounds', 'proven_bounds',),
-    "simulation.simulate": ('SensorModel', 'SimulationMetrics', 'SimulationResult',),
+    "simulation.simulate": ('SensorModel', 'SimulationMetrics', 'SimulationOptions', 'SimulationResult',),
     "simulation.campaign": ('CampaignResult', 'Uncertainty', 'run_campaign',),
     "analysis.grid": ('GainGrid',),
     "analysis.linear": ('LinearizedVerdict', 'RegionComparison', 'linearized_verdict', 'region_comparison',),
@@ -152,6 +152,7 @@ __all__ = [
     # its name is the module's)
     "SimulationResult",
     "SimulationMetrics",
+    "SimulationOptions",
     "SensorModel",
     "GainChoice",
     "choose_gains",

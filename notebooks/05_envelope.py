@@ -52,7 +52,7 @@ from lyapforce.analysis.sampled import sensor_closed_loop
 from lyapforce.gains.envelope import envelope
 from lyapforce.gains.workflow import design
 from lyapforce.presentation.plots import plot_envelope
-from lyapforce.simulation.approach import approach_runs
+from lyapforce.simulation.approach import approach_runs, approach_task
 from lyapforce.spec import ControllerSpec, SensorSpec, load_problem
 
 # The repository's examples/ folder: above the working directory, or beside the package.
@@ -175,13 +175,8 @@ for r in (result, result_gated):
 
 # %%
 speed = 0.1
-depth = float(env.n @ (np.asarray(problem.task.position) - env.x0))
 for spec in (problem, gated):
-    runs = approach_runs(
-        gains, plant.lambda_max, env.stiffness_max, speed, T=problem.simulation.sample_period,
-        f_dn=problem.task.force, setpoint_depth=depth, start_offset=problem.simulation.start_offset,
-        settle=problem.simulation.duration, sensor=problem.sensor, controller=spec.controller,
-    )
+    runs = approach_runs(gains, plant.lambda_max, env.stiffness_max, speed, task=approach_task(spec))
     print(f"{spec.controller.integral:>10} at {speed:g} m/s: integral at impact "
           f"{runs.impact_integral[0]:.4g} N s, peak force {runs.peak_force[0]:.4g} N, "
           f"lost contact: {bool(runs.lost_contact[0])}")

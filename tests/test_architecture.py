@@ -130,3 +130,31 @@ def test_every_module_of_the_package_sits_in_a_layer() -> None:
     finally:
         sys.path.pop(0)
     assert [row[0] for row in lyapforce_docs.layer_rows()] == layers
+
+
+def test_no_public_function_takes_more_than_ten_parameters() -> None:
+    """Long signatures become options objects (``SimulationOptions``, ``CampaignOptions``, ...)
+    or, for commands, flag groups; dataclass constructors are exempt."""
+    import ast
+
+    long = []
+    for path in sorted((ROOT / "lyapforce").rglob("*.py")):
+        if path.name in ("_derived.py", "_law.py"):
+            continue
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in tree.body:
+            funcs = [node]
+            if isinstance(node, ast.ClassDef):
+                if node.name.startswith("_"):
+                    continue
+                funcs = list(node.body)
+            for fn in funcs:
+                if not isinstance(fn, ast.FunctionDef | ast.AsyncFunctionDef) or fn.name.startswith("_"):
+                    continue
+                a = fn.args
+                n = len(a.posonlyargs) + len(a.args) + len(a.kwonlyargs) + bool(a.vararg) + bool(a.kwarg)
+                if a.args and a.args[0].arg in ("self", "cls"):
+                    n -= 1
+                if n > 10:
+                    long.append(f"{path.relative_to(ROOT)}:{fn.name} ({n})")
+    assert long == []

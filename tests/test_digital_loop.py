@@ -136,7 +136,7 @@ def _problem(sensor: dict, controller: dict | None = None) -> object:
 
 def test_changing_the_sensor_moves_every_digital_figure():
     """One problem, two sensors: every digital figure is computed from the problem's loop."""
-    from lyapforce.simulation.approach import _approach_loop, approach_speed_max
+    from lyapforce.simulation.approach import approach_speed_max, approach_task
     from lyapforce.simulation.simulate import simulate, simulation_problem
 
     figures = []
@@ -151,7 +151,7 @@ def test_changing_the_sensor_moves_every_digital_figure():
         verdict = SamplePeriodConstraint.from_problem(prob, BOUNDS).verdict(GAINS)
         kmax = k_max_sampled(GAINS, BOUNDS, T, loop=loop).k_max
         app = approach_speed_max(g, BOUNDS, (env.stiffness_min, env.stiffness_max),
-                                 **_approach_loop(prob), n_scan=4, rounds=1)
+                                 task=approach_task(prob), n_scan=4, rounds=1)
         sim = simulate(simulation_problem(prob)[0], g, duration=0.3, compute_lyapunov=False,
                        engine="python")
         figures.append((tmax, verdict.spectral_radius, kmax, app.peak_force,

@@ -38,7 +38,12 @@ from lyapforce.analysis.stiffness import SamplePeriodConstraint, k_max_continuou
 from lyapforce.errors import SpecError
 from lyapforce.gains.envelope import envelope
 from lyapforce.plant.robots import PointRobot
-from lyapforce.simulation.approach import approach_runs, approach_speed_max, confirm_approach
+from lyapforce.simulation.approach import (
+    ApproachTask,
+    approach_runs,
+    approach_speed_max,
+    confirm_approach,
+)
 from lyapforce.simulation.simulate import SensorModel, simulate
 from lyapforce.spec import (
     ControllerSpec,
@@ -367,9 +372,7 @@ def test_approach_limit_confirmed_by_nonlinear_simulation(variant):
     cs = ControllerSpec(integral=variant)
     p = _point_problem(stiffness=(1e4, 1e4), controller=cs, duration=1.5, max_force=25.0)
     pb = PlantBounds(lambda_max=BETA, phi=0.0, lambda_min=BETA)
-    lim = approach_speed_max(g, pb, (1e4, 1e4), T=1e-3, f_dn=10.0, setpoint_depth=0.01,
-                             start_offset=0.02, settle=1.5, controller=cs, max_force=25.0,
-                             speeds=(0.02, 2.0), n_scan=10)
+    lim = approach_speed_max(g, pb, (1e4, 1e4), task=ApproachTask(T=1e-3, f_dn=10.0, setpoint_depth=0.01, start_offset=0.02, settle=1.5, controller=cs), max_force=25.0, speeds=(0.02, 2.0), n_scan=10)
     assert lim.status is EnvelopeStatus.BOUNDED
     checks = confirm_approach(p, g, lim, settle=1.5)
     assert [c.predicted_ok for c in checks] == [True, False]
@@ -621,8 +624,7 @@ def test_linearised_approach_is_the_exact_response_of_the_point_mass(variant, se
     for v in (0.1, 0.3):
         p = _point_problem(stiffness=(2e4, 2e4), duration=1.0, sensor=sensor,
                            controller=replace(cs, approach_speed_limit=v))
-        lin = approach_runs(g, BETA, 2e4, v, T=1e-3, f_dn=10.0, setpoint_depth=0.01,
-                            start_offset=0.02, settle=1.0, controller=cs, sensor=sensor)
+        lin = approach_runs(g, BETA, 2e4, v, task=ApproachTask(T=1e-3, f_dn=10.0, setpoint_depth=0.01, start_offset=0.02, settle=1.0, sensor=sensor, controller=cs))
         res = simulate(p, g, robot=_robot(), scenario="unplanned", tangential_offset=0.0,
                        compute_lyapunov=False, duration=0.03 / v + 1.0, substeps=10)
         peak = res.metrics.force_overshoot + 10.0
@@ -703,13 +705,11 @@ def test_free_space_instability_is_named_not_a_loss_of_contact(tmp_path):
 
     g = Gains(100.0, 1000.0, 0.0, 1.0)
     pb = PlantBounds(lambda_max=5.0, phi=0.0, lambda_min=2.0)
-    lim = approach_speed_max(g, pb, (1e4, 1e4), T=0.01, f_dn=10.0, setpoint_depth=0.01,
-                             start_offset=0.02, settle=1.0)
+    lim = approach_speed_max(g, pb, (1e4, 1e4), task=ApproachTask(T=0.01, f_dn=10.0, setpoint_depth=0.01, start_offset=0.02, settle=1.0))
     assert lim.unstable_loop == "free space" and lim.speed_max is None
     assert "unstable in free space, before contact" in lim.failure
     # the just-stable side: k_D T/β just below 2 at β = λ_m has no such verdict
-    ok = approach_speed_max(replace(g, kd=2 * 2.0 / 0.01 * (1 - SIDE)), pb, (1e4, 1e4), T=0.01,
-                            f_dn=10.0, setpoint_depth=0.01, start_offset=0.02, settle=1.0)
+    ok = approach_speed_max(replace(g, kd=2 * 2.0 / 0.01 * (1 - SIDE)), pb, (1e4, 1e4), task=ApproachTask(T=0.01, f_dn=10.0, setpoint_depth=0.01, start_offset=0.02, settle=1.0))
     assert ok.unstable_loop is None
     r = CliRunner().invoke(app, ["envelope", _write(tmp_path, _POINT_T10), "--kp", "100", "--kd",
                                  "1000", "--kf", "0", "--ki", "1", "--no-confirm", "-q"])
@@ -729,8 +729,7 @@ def test_contact_instability_at_every_stiffness_is_named():
         for k in (1e4, 4e4):
             assert not sampled_verdict(g, PlantBounds(lambda_max=b, phi=0.0, lambda_min=b), k,
                                        1e-3, sensor=s).stable
-    lim = approach_speed_max(g, pb, (1e4, 4e4), T=1e-3, f_dn=5.0, setpoint_depth=0.01,
-                             start_offset=0.02, settle=0.5, sensor=s)
+    lim = approach_speed_max(g, pb, (1e4, 4e4), task=ApproachTask(T=1e-3, f_dn=5.0, setpoint_depth=0.01, start_offset=0.02, settle=0.5, sensor=s))
     assert lim.unstable_loop == "contact"
     assert "unstable in contact at every stiffness" in lim.failure
 
@@ -741,10 +740,10 @@ def test_peak_and_max_force_print_with_digits_that_differ():
 
     g = Gains(2000.0, 150.0, 0.5, 5.0)
     pb = PlantBounds(lambda_max=BETA, phi=0.0, lambda_min=BETA)
-    kw = dict(T=1e-3, f_dn=10.0, setpoint_depth=0.01, start_offset=0.02, settle=1.0)
-    peak = float(approach_runs(g, BETA, 1e4, 0.3, **kw).peak_force[0])
+    task = ApproachTask(T=1e-3, f_dn=10.0, setpoint_depth=0.01, start_offset=0.02, settle=1.0)
+    peak = float(approach_runs(g, BETA, 1e4, 0.3, task=task).peak_force[0])
     mf = peak * (1 - 1e-7)
-    lim = approach_speed_max(g, pb, (1e4, 1e4), **kw, max_force=mf, speeds=(0.01, 0.3),
+    lim = approach_speed_max(g, pb, (1e4, 1e4), task=task, max_force=mf, speeds=(0.01, 0.3),
                              n_scan=2, rounds=0)
     assert lim.status is EnvelopeStatus.BOUNDED and lim.bracket[1] == pytest.approx(0.3)
     m = re.fullmatch(r"peak force (\S+) N above design\.max_force = (\S+) N", lim.failure)
@@ -877,8 +876,7 @@ def test_tune_text_and_json_state_the_requirement_and_both_sets_of_limits():
     # the narrowed limits the requirement loop would hand to tune, and its verdict
     lim = p.limits
     used = replace(lim, kd=Range(200.0, lim.kd.hi, "limits.kd"), ki=Range(lim.ki.lo, 5.0, "limits.ki"))
-    a = approach_speed_max(d.gains, d.plant, (1e4, 4e4), T=1e-3, f_dn=5.0, setpoint_depth=0.02,
-                           start_offset=0.02, settle=0.5, speeds=(0.005, 0.05), n_scan=3)
+    a = approach_speed_max(d.gains, d.plant, (1e4, 4e4), task=ApproachTask(T=1e-3, f_dn=5.0, setpoint_depth=0.02, start_offset=0.02, settle=0.5), speeds=(0.005, 0.05), n_scan=3)
     req = EnvelopeRequirement(True, 150.0, 0.5, a, 4,
                               ("limits.kd.min = 200", "limits.ki.max = 5"))
     run = replace(d, tuned=replace(d.tuned, limits=used), envelope_requirement=req)

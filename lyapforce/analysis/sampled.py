@@ -69,6 +69,7 @@ from lyapforce.analysis.closedloop import (
 from lyapforce.analysis.digital_loop import DigitalLoop
 from lyapforce.analysis.scan import SCAN_RATIO, first_loss, scan_method
 from lyapforce.errors import SpecError
+from lyapforce.runtime.options import merged_options
 from lyapforce.spec import Gains, PlantBounds
 from lyapforce.tolerances import (
     SAMPLED_BISECTION_RTOL,
@@ -77,6 +78,7 @@ from lyapforce.tolerances import (
 )
 
 __all__ = [
+    "PeriodSearch",
     "SampledVerdict",
     "SamplePeriodLimit",
     "plant_matrices",
@@ -822,21 +824,45 @@ class SamplePeriodLimit:
     method: str = ""
 
 
+@dataclass(frozen=True)
+class PeriodSearch:
+    """How the largest stable sample period is searched: the settings of :func:`max_sample_period`, each with its default.
+
+    Parameters
+    ----------
+    vertices : {"isotropic", "aligned"}
+        Inertia samples (see :func:`sampled_verdict`).
+    n_grid : int
+        Grid points per axis.
+    normal : (3,) array, optional
+        Plane normal.
+    t_min, t_max : float
+        Scan range, s.
+    rtol : float
+        Relative width of the final bracket.
+    ratio : float
+        Ratio of the geometric scan (> 1).
+    """
+
+    vertices: Literal["isotropic", "aligned"] = "isotropic"
+    n_grid: int = 3
+    normal: Any = None
+    t_min: float = 1e-6
+    t_max: float = 1.0
+    rtol: float = SAMPLED_BISECTION_RTOL
+    ratio: float = SCAN_RATIO
+
+
 def max_sample_period(
     gains: Gains,
     bounds: PlantBounds,
     stiffness: StiffnessLike,
+    options: PeriodSearch | None = None,
     *,
     delay: bool = False,
-    vertices: Literal["isotropic", "aligned"] = "isotropic",
-    n_grid: int = 3,
-    normal: Any = None,
-    t_min: float = 1e-6,
-    t_max: float = 1.0,
-    rtol: float = SAMPLED_BISECTION_RTOL,
     sensor: Any = None,
-    ratio: float = SCAN_RATIO,
     loop: DigitalLoop | None = None,
+    **settings: Any,
 ) -> SamplePeriodLimit:
     """The largest T for which :func:`sampled_verdict` is stable, by scan and bisection.
 
@@ -858,29 +884,24 @@ def max_sample_period(
         Stiffness range, N/m.
     delay : bool
         One-sample delay.
-    vertices : {"isotropic", "aligned"}
-        Inertia samples (see :func:`sampled_verdict`).
-    n_grid : int
-        Grid points per axis.
-    normal : (3,) array, optional
-        Plane normal.
-    t_min, t_max : float
-        Scan range, s.
-    rtol : float
-        Relative width of the final bracket.
     sensor : SensorSpec, optional
         Force sensor filter and delay in the loop.
-    ratio : float
-        Ratio of the geometric scan (> 1).
     loop : DigitalLoop, optional
         The digital loop whose sensor chain and computation delay are kept while T is
         scanned (the delay stays in samples); given, it replaces ``sensor`` and ``delay``.
         A filter's cut-off caps the scan below its Nyquist period ``1/(2 f_c)``.
+    options : PeriodSearch, optional
+        How the largest stable sample period is searched; default ``PeriodSearch()``.
+    **settings
+        Fields of :class:`PeriodSearch`, each overriding ``options``.
 
     Returns
     -------
     SamplePeriodLimit
     """
+    _opts = merged_options(PeriodSearch, options, settings, owner='max_sample_period')
+    vertices, n_grid, normal, t_min = _opts.vertices, _opts.n_grid, _opts.normal, _opts.t_min
+    t_max, rtol, ratio = _opts.t_max, _opts.rtol, _opts.ratio
     sensor, delay = _parts(loop, sensor, delay)
     capped = ""
     if sensor is not None and sensor.cutoff_hz is not None:

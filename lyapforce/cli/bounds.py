@@ -28,12 +28,14 @@ The point model's bounds are exact closed forms (``kind = "guaranteed"``); its J
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
 from lyapforce.catalogue import builtin_names
-from lyapforce.cli._common import emit_json, fail, guarded
+from lyapforce.cli._common import emit_json, fail, flag_group, guarded, with_flag_groups
 from lyapforce.errors import ProofBudgetError, SingularWorkspaceError, SpecError
 from lyapforce.plant.bounds import DEFAULT_SAMPLES, compute_bounds
 from lyapforce.plant.robots import (
@@ -137,68 +139,70 @@ def parse_floats(option: str, text: str | None) -> tuple[float, ...]:
     return tuple(out)
 
 
+@flag_group
+@dataclass(frozen=True)
+class RobotFlags:
+    """The arm: a built-in or a URDF, its frame, locked joints, payload and joint count."""
+    robot: Annotated[str | None, typer.Option("--robot", help=f"Built-in model: {', '.join(ROBOTS)} (default: the problem's).")] = None
+    urdf: Annotated[Path | None, typer.Option("--urdf", help="A URDF file instead of a built-in (needs --frame, --lock).")] = None
+    frame: Annotated[str | None, typer.Option("--frame", help="Operational frame (overrides a built-in's).")] = None
+    lock: Annotated[str | None, typer.Option("--lock", help="Joints to lock, comma-separated: J1,J2,...")] = None
+    lock_values: Annotated[str | None, typer.Option("--lock-values", help="Values of the locked joints, rad (default 0).")] = None
+    payload: Annotated[float | None, typer.Option("--payload", help="Point mass at the operational frame, kg (default: the problem's robot.payload, else 0).")] = None
+    dof: Annotated[int | None, typer.Option("--dof", help="Active joints: 3 (position; the default) or 6 (position and orientation: ur5, "
+        "puma560, or --urdf locked down to six joints).")] = None
+
+
+@flag_group
+@dataclass(frozen=True)
+class BoxFlags:
+    """The box bounded: position box, error radius, IK branch and, for 6 DOF, the orientation box."""
+    workspace: Annotated[str | None, typer.Option("--workspace", help="Box XMIN:XMAX,YMIN:YMAX,ZMIN:ZMAX in the base frame, m (default: the default problem's, or the robot's reachable box).")] = None
+    e_max: Annotated[float | None, typer.Option("--e-max", help="Error radius e_max of (28), m (> 0).")] = None
+    branch: Annotated[str | None, typer.Option("--branch", help=BRANCH_HELP)] = None
+    reference_orientation: Annotated[str | None, typer.Option("--reference-orientation", help="--dof 6: R0, the nominal tool orientation as a rotation vector "
+        "RX,RY,RZ in the base frame, rad (tool pointing down: 3.14159,0,0; default 0,0,0).")] = None
+    orientation_box: Annotated[str | None, typer.Option("--orientation-box", help="--dof 6: box A0:A1,B0:B1,C0:C1 of the components of phi, rad, where "
+        "R = exp([phi]x) R0 (default 0:0,0:0,0:0: the orientation held at R0); every phi of it must have "
+        "|phi| < pi.")] = None
+    length_scale: Annotated[float | None, typer.Option("--length-scale", help="--dof 6: L > 0, m, of the orientation coordinates L*phi (default 0.1); "
+        "the 6x6 bounds depend on it.")] = None
+
+
+@flag_group
+@dataclass(frozen=True)
+class SearchFlags:
+    """The sampled search: samples, seed, safety factor, refinement."""
+    samples: Annotated[int, typer.Option("--samples", min=0, help="Sobol points besides the 27 structured ones.")] = DEFAULT_SAMPLES
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the Sobol sequence (>= 0).")] = 0
+    safety_factor: Annotated[float, typer.Option("--safety-factor", help=">= 1: multiplies λ_M and Φ, divides λ_m.")] = 1.0
+    no_refine: Annotated[bool, typer.Option("--no-refine", help="Skip the local refinement of the extremes.")] = False
+
+
+@flag_group
+@dataclass(frozen=True)
+class ProofFlags:
+    """The proof: on or off, its gap target and budgets, the equilibrium whose error ball must fit."""
+    proof: Annotated[bool, typer.Option("--proof", help="Prove the bounds (validated arithmetic) instead of estimating them.")] = False
+    tol: Annotated[float | None, typer.Option("--tol", help="--proof: relative gap target between the proven and sampled λ_m, λ_M and Φ (in (0, 1); default 0.05); σ_min(J) is proved positive and reported.")] = None
+    time_limit: Annotated[float | None, typer.Option("--time-limit", help="--proof: budget in seconds, the sampled estimate included (> 0, at most 864000 = ten days; default 120).")] = None
+    max_boxes: Annotated[int | None, typer.Option("--max-boxes", help="--proof: budget in boxes evaluated (>= 1; default 20000).")] = None
+    x_inf: Annotated[str | None, typer.Option("--x-inf", help="--proof: equilibrium X,Y,Z (m) whose error ball ‖x − x∞‖ ≤ e_max must lie inside the box.")] = None
+
+
 @guarded
+@with_flag_groups
 def bounds_command(
     problem: Path | None = typer.Argument(  # noqa: B008 - typer idiom
         None, help="TOML problem file whose [robot] and [workspace] (box, e_max, branch, method) are "
         "bounded; the flags override them. Without it: the built-in default problem's robot and box.",
         show_default=False,
-    ),
-    robot: str | None = typer.Option(
-        None, "--robot", help=f"Built-in model: {', '.join(ROBOTS)} (default: the problem's)."
-    ),
-    urdf: Path | None = typer.Option(  # noqa: B008 - typer idiom
-        None, "--urdf", help="A URDF file instead of a built-in (needs --frame, --lock)."
-    ),
-    frame: str | None = typer.Option(None, "--frame", help="Operational frame (overrides a built-in's)."),
-    lock: str | None = typer.Option(None, "--lock", help="Joints to lock, comma-separated: J1,J2,..."),
-    lock_values: str | None = typer.Option(None, "--lock-values", help="Values of the locked joints, rad (default 0)."),
-    payload: float | None = typer.Option(
-        None, "--payload", help="Point mass at the operational frame, kg (default: the problem's robot.payload, else 0)."
-    ),
-    workspace: str | None = typer.Option(
-        None, "--workspace", help="Box XMIN:XMAX,YMIN:YMAX,ZMIN:ZMAX in the base frame, m (default: the default problem's, or the robot's reachable box)."
-    ),
-    e_max: float | None = typer.Option(None, "--e-max", help="Error radius e_max of (28), m (> 0)."),
-    branch: str | None = typer.Option(None, "--branch", help=BRANCH_HELP),
-    samples: int = typer.Option(DEFAULT_SAMPLES, "--samples", min=0, help="Sobol points besides the 27 structured ones."),
-    seed: int = typer.Option(0, "--seed", min=0, help="Seed of the Sobol sequence (>= 0)."),
-    safety_factor: float = typer.Option(1.0, "--safety-factor", help=">= 1: multiplies λ_M and Φ, divides λ_m."),
-    no_refine: bool = typer.Option(False, "--no-refine", help="Skip the local refinement of the extremes."),
-    proof: bool = typer.Option(
-        False, "--proof", help="Prove the bounds (validated arithmetic) instead of estimating them."
-    ),
-    # Defaults: lyapforce.plant.proof's (not imported here, so that --help stays light; a test
-    # checks that these texts quote them).
-    tol: float | None = typer.Option(
-        None, "--tol", help="--proof: relative gap target between the proven and sampled λ_m, λ_M and Φ (in (0, 1); default 0.05); σ_min(J) is proved positive and reported."
-    ),
-    time_limit: float | None = typer.Option(
-        None, "--time-limit", help="--proof: budget in seconds, the sampled estimate included (> 0, at most 864000 = ten days; default 120)."
-    ),
-    max_boxes: int | None = typer.Option(
-        None, "--max-boxes", help="--proof: budget in boxes evaluated (>= 1; default 20000)."
-    ),
-    x_inf: str | None = typer.Option(
-        None, "--x-inf", help="--proof: equilibrium X,Y,Z (m) whose error ball ‖x − x∞‖ ≤ e_max must lie inside the box."
-    ),
-    dof: int | None = typer.Option(
-        None, "--dof", help="Active joints: 3 (position; the default) or 6 (position and orientation: ur5, "
-        "puma560, or --urdf locked down to six joints)."
-    ),
-    reference_orientation: str | None = typer.Option(
-        None, "--reference-orientation", help="--dof 6: R0, the nominal tool orientation as a rotation vector "
-        "RX,RY,RZ in the base frame, rad (tool pointing down: 3.14159,0,0; default 0,0,0)."
-    ),
-    orientation_box: str | None = typer.Option(
-        None, "--orientation-box", help="--dof 6: box A0:A1,B0:B1,C0:C1 of the components of phi, rad, where "
-        "R = exp([phi]x) R0 (default 0:0,0:0,0:0: the orientation held at R0); every phi of it must have "
-        "|phi| < pi."
-    ),
-    length_scale: float | None = typer.Option(
-        None, "--length-scale", help="--dof 6: L > 0, m, of the orientation coordinates L*phi (default 0.1); "
-        "the 6x6 bounds depend on it."
-    ),
+    ),  # noqa: B008 - typer idiom
+    *,
+    arm: RobotFlags,
+    box: BoxFlags,
+    search: SearchFlags,
+    proving: ProofFlags,
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
@@ -209,6 +213,14 @@ def bounds_command(
     every IK branch that reaches the box is bounded and the worst case reported. Exit code 3:
     --proof ran out of budget before the gap target (the best proven bounds so far are printed).
     """
+    robot, urdf, frame, lock, lock_values, payload, dof = (
+        arm.robot, arm.urdf, arm.frame, arm.lock, arm.lock_values, arm.payload, arm.dof)
+    workspace, e_max, branch = box.workspace, box.e_max, box.branch
+    reference_orientation, orientation_box, length_scale = (
+        box.reference_orientation, box.orientation_box, box.length_scale)
+    samples, seed, safety_factor, no_refine = search.samples, search.seed, search.safety_factor, search.no_refine
+    proof, tol, time_limit, max_boxes, x_inf = (
+        proving.proof, proving.tol, proving.time_limit, proving.max_boxes, proving.x_inf)
     check_samples(samples)
     prob = None if problem is None else load_problem(problem)
     if prob is not None and prob.robot is None and robot is None and urdf is None:

@@ -7,6 +7,7 @@ A thin layer over :func:`lyapforce.simulation.campaign.run_campaign`. Gains are 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -19,12 +20,14 @@ from lyapforce.cli._common import (
     design_gains_text,
     design_json,
     emit_json,
+    flag_group,
     guarded,
     num,
     output_path,
     override_flags,
     rows_text,
     stage,
+    with_flag_groups,
 )
 from lyapforce.cli.simulate import force_text, length_text, resolve_gains, simulated_problem
 from lyapforce.runtime.limits import WORKERS_PER_CPU
@@ -66,30 +69,42 @@ def print_campaign(result: Any, choice: Any) -> None:
     typer.echo(rows_text(rows))
 
 
-@guarded
-@override_flags()
-def campaign_command(
-    problem: ProblemArg = None,
-    runs: Annotated[int, typer.Option("--runs", min=1, help="Number of runs.")] = 100,
+@flag_group
+@dataclass(frozen=True)
+class CampaignFlags:
+    """The campaign: how many runs, where they run, what each simulates, the sampling seed."""
+
+    runs: Annotated[int, typer.Option("--runs", min=1, help="Number of runs.")] = 100
     scheduler: Annotated[
         str | None, typer.Option("--scheduler", help="Address of a Dask scheduler, tcp://host:port (default: "
                                  "local processes). The scheduler is trusted: Dask uses pickle, so it can "
                                  "run code in this process; give only one you control.")
-    ] = None,
+    ] = None
     workers: Annotated[
         int, typer.Option("--workers", min=0, help=f"Local worker processes (0: run in this process; at "
                           f"most {WORKERS_PER_CPU} per CPU; no more are started than --runs).")
-    ] = 2,
-    scenario: Annotated[str, typer.Option("--scenario", help="Scenario of every run.")] = "unplanned",
-    controller: Annotated[str, typer.Option("--controller", help="paper or full.")] = "paper",
-    duration: Annotated[float | None, typer.Option("--duration", help="Simulated time of each run, s.")] = None,
-    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the sampled uncertainty (>= 0).")] = 0,
+    ] = 2
+    scenario: Annotated[str, typer.Option("--scenario", help="Scenario of every run.")] = "unplanned"
+    controller: Annotated[str, typer.Option("--controller", help="paper or full.")] = "paper"
+    duration: Annotated[float | None, typer.Option("--duration", help="Simulated time of each run, s.")] = None
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the sampled uncertainty (>= 0).")] = 0
+
+
+@guarded
+@override_flags()
+@with_flag_groups
+def campaign_command(
+    problem: ProblemArg = None,
+    *,
+    campaign: CampaignFlags,
     flags: Overrides = Overrides(),  # noqa: B008 - the override flags (override_flags)
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary and every run as JSON.")] = False,
     plot: Annotated[Path | None, typer.Option("--plot", help="Save the campaign figure (.png or .svg).")] = None,
     quiet: QuietFlag = False,
 ) -> None:
     """Run many simulations over sampled stiffness, plane tilt, payload and start."""
+    runs, scheduler, workers, scenario = campaign.runs, campaign.scheduler, campaign.workers, campaign.scenario
+    controller, duration, seed = campaign.controller, campaign.duration, campaign.seed
     with stage("campaign: loading the libraries", quiet):
         from lyapforce.simulation.campaign import run_campaign
 

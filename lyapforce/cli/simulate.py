@@ -8,7 +8,7 @@ given), which override gains tuned for the problem; all three through the one wo
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -25,12 +25,14 @@ from lyapforce.cli._common import (
     design_gains_text,
     design_json,
     emit_json,
+    flag_group,
     guarded,
     num,
     output_path,
     override_flags,
     rows_text,
     stage,
+    with_flag_groups,
 )
 from lyapforce.gains.workflow import GAIN_NAMES, Design, design
 from lyapforce.runtime.numfmt import fmt_below, fmt_vec
@@ -265,53 +267,81 @@ def print_summary(summary: Any, choice: Any, loop_text: str | None = None) -> No
     typer.echo("\n".join(lines))
 
 
-@guarded
-@override_flags()
-def simulate_command(
-    problem: ProblemArg = None,
+@flag_group
+@dataclass(frozen=True)
+class RunFlags:
+    """The run: controller, scenario, duration, period, integrator, surface stiffness, noise seed."""
+
     controller: Annotated[
         str, typer.Option("--controller", help="paper: law (16); full: full compensation (9)+(11).")
-    ] = "paper",
+    ] = "paper"
     scenario: Annotated[
         str,
         typer.Option("--scenario", help="contact (from rest on the plane), unplanned (from free space), setpoint (x_d steps along the plane)."),
-    ] = "contact",
-    flags: Overrides = Overrides(),  # noqa: B008 - the override flags (override_flags)
-    duration: Annotated[float | None, typer.Option("--duration", help="Simulated time, s (default: the problem's).")] = None,
+    ] = "contact"
+    duration: Annotated[float | None, typer.Option("--duration", help="Simulated time, s (default: the problem's).")] = None
     sample_period: Annotated[
         float | None, typer.Option("--sample-period", help="Controller period T, s; 0 for continuous time.")
-    ] = None,
-    integrator: Annotated[str, typer.Option("--integrator", help="rk4 or semi-implicit.")] = "rk4",
-    noise: Annotated[
-        float | None, typer.Option("--noise", help="Force-sensor noise std, N (digital runs; default the problem's [sensor]).")
-    ] = None,
-    cutoff_hz: Annotated[
-        float | None, typer.Option("--cutoff-hz", help="Force-filter cut-off f_c, Hz, below 1/(2T) (sensor.cutoff_hz; 0: no filter).")
-    ] = None,
-    filter_order: Annotated[
-        int | None, typer.Option("--filter-order", help="Force-filter order, 1 or 2 (sensor.filter_order).")
-    ] = None,
-    delay_samples: Annotated[
-        int | None, typer.Option("--delay-samples", help="Force-signal delay, samples (sensor.delay_samples).")
-    ] = None,
-    integral: IntegralOpt = None,
-    integral_limit: IntegralLimitOpt = None,
-    contact_threshold: ContactThresholdOpt = None,
-    approach_speed_limit: Annotated[
-        float | None,
-        typer.Option("--approach-speed-limit", help="Largest speed of the position set point, m/s (default: step)."),
-    ] = None,
+    ] = None
+    integrator: Annotated[str, typer.Option("--integrator", help="rk4 or semi-implicit.")] = "rk4"
     stiffness: Annotated[
         float | None,
         typer.Option("--stiffness", help="Stiffness of the simulated surface, N/m (environment.stiffness), "
                      "within the problem's range [k_min, k_max] (--k-min/--k-max widen it)."),
-    ] = None,
-    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the sensor noise (>= 0).")] = 0,
+    ] = None
+    seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the sensor noise (>= 0).")] = 0
+
+@flag_group
+@dataclass(frozen=True)
+class SensorFlags:
+    """The force sensor: noise, filter and delay (override the problem's [sensor])."""
+
+    noise: Annotated[
+        float | None, typer.Option("--noise", help="Force-sensor noise std, N (digital runs; default the problem's [sensor]).")
+    ] = None
+    cutoff_hz: Annotated[
+        float | None, typer.Option("--cutoff-hz", help="Force-filter cut-off f_c, Hz, below 1/(2T) (sensor.cutoff_hz; 0: no filter).")
+    ] = None
+    filter_order: Annotated[
+        int | None, typer.Option("--filter-order", help="Force-filter order, 1 or 2 (sensor.filter_order).")
+    ] = None
+    delay_samples: Annotated[
+        int | None, typer.Option("--delay-samples", help="Force-signal delay, samples (sensor.delay_samples).")
+    ] = None
+
+@flag_group
+@dataclass(frozen=True)
+class LawFlags:
+    """The integral variant and the set-point ramp (override the problem's [controller])."""
+
+    integral: IntegralOpt = None
+    integral_limit: IntegralLimitOpt = None
+    contact_threshold: ContactThresholdOpt = None
+    approach_speed_limit: Annotated[
+        float | None,
+        typer.Option("--approach-speed-limit", help="Largest speed of the position set point, m/s (default: step)."),
+    ] = None
+
+
+@guarded
+@override_flags()
+@with_flag_groups
+def simulate_command(
+    problem: ProblemArg = None,
+    *,
+    run: RunFlags,
+    sensor_flags: SensorFlags,
+    law: LawFlags,
+    flags: Overrides = Overrides(),  # noqa: B008 - the override flags (override_flags)
     json_out: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
     plot: Annotated[Path | None, typer.Option("--plot", help="Save the run's figure (.png or .svg).")] = None,
     quiet: QuietFlag = False,
 ) -> None:
     """Simulate the arm in contact under the designed (or given) gains."""
+    controller, scenario, duration, sample_period = run.controller, run.scenario, run.duration, run.sample_period
+    integrator, stiffness, seed = run.integrator, run.stiffness, run.seed
+    noise, cutoff_hz, filter_order, delay_samples = sensor_flags.noise, sensor_flags.cutoff_hz, sensor_flags.filter_order, sensor_flags.delay_samples
+    integral, integral_limit, contact_threshold, approach_speed_limit = law.integral, law.integral_limit, law.contact_threshold, law.approach_speed_limit
     with stage("simulate: loading the libraries", quiet):
         from lyapforce.simulation.simulate import SensorModel, simulate
 

@@ -54,7 +54,7 @@ theorem are unchanged; the variants differ in free space only.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from lyapforce.analysis.closedloop import inertia_range, stiffness_range
@@ -71,7 +71,7 @@ from lyapforce.simulation.approach import (
     ApproachCheck,
     ApproachLimit,
     ImpactMap,
-    _approach_loop,
+    approach_task,
     confirm_approach,
     envelope_approach,
     impact_map,
@@ -326,15 +326,15 @@ def envelope(
     kc = k_max_continuous(g, pb)
     loop = DigitalLoop.from_problem(problem) if T > 0 else None
     ks = k_max_sampled(g, pb, T, loop=loop)
-    run = _approach_loop(problem)
+    run = approach_task(problem)
     if T <= 0:
         notes.append(f"continuous-time controller: the approach is analysed with a "
-                     f"{run['T'] * 1e3:g} ms digital loop standing in for it, and not confirmed by "
+                     f"{run.T * 1e3:g} ms digital loop standing in for it, and not confirmed by "
                      "nonlinear simulation.")
     approach = envelope_approach(problem, g, pb)  # the requirement is judged on the same object
     if problem.design.max_force is None:
         notes.append("design.max_force is not set: only a loss of contact limits the approach.")
-    f_dn, depth = run["f_dn"], run["setpoint_depth"]
+    f_dn, depth = run.f_dn, run.setpoint_depth
     i_eq = max(abs(g.kp * (f_dn / k - depth) / g.ki) for k in krange)
     if cs.integral == "clamped" and cs.integral_limit is not None and cs.integral_limit <= i_eq:
         notes.append(
@@ -357,14 +357,13 @@ def envelope(
                      "(see checks).")
     imap = None
     if figure:
-        imap = impact_map(g, lam_max, **{**run, "settle": min(run["settle"], 2.0)},
+        imap = impact_map(g, lam_max, task=replace(run, settle=min(run.settle, 2.0)),
                           k_stable=ks.k_max)
     comparison = None
     if cs.integral != "always":  # the paper's integral as printed, the comparison case
-        from dataclasses import replace as _replace
 
         comparison = envelope_approach(
-            _replace(problem, controller=_replace(cs, integral="always", integral_limit=None)), g, pb)
+            replace(problem, controller=replace(cs, integral="always", integral_limit=None)), g, pb)
     return Envelope(g, lam_min, lam_max, krange, T, sensor, cs, kc, ks, approach, checks, imap,
                     float(i_eq), tuple(notes), getattr(d, "envelope_requirement", None), comparison)
 

@@ -118,6 +118,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from flint import arb, arb_mat
@@ -136,10 +137,12 @@ from lyapforce.plant.bounds import BoundsResult, compute_bounds, phi_unit
 from lyapforce.plant.intervals import ChainEvaluator, QMat, chain_from_pinocchio, down, hull, up
 from lyapforce.plant.robots import PinocchioRobot, PointRobot, Robot
 from lyapforce.runtime.forkmap import fork_map
+from lyapforce.runtime.options import merged_options
 from lyapforce.spec import PlantBounds, Workspace, to_dict
 from lyapforce.status import BoundsKind
 
 __all__ = [
+    "ProofSettings",
     "PROVEN",
     "WORST",
     "ProvenBounds",
@@ -1172,20 +1175,46 @@ def check_budget(tol: float = DEFAULT_TOL, time_limit: float = DEFAULT_TIME_LIMI
                                       f"up to {MAX_TIME_LIMIT:g} (ten days), e.g. 120.")
 
 
+@dataclass(frozen=True)
+class ProofSettings:
+    """How the bounds are proved (gap target, budgets, workers): the settings of :func:`proven_bounds`, each with its default.
+
+    Parameters
+    ----------
+    tol : float
+        Relative gap target (> 0) between each proven bound of λ_m, λ_M and Φ and the best
+        attained value; σ_min(J) is proved positive and reported with its gap, not refined to it.
+    max_boxes : int
+        Budget: boxes evaluated.
+    time_limit : float
+        Budget: wall-clock seconds (the sampled estimate included).
+    run_sampled : bool
+        Run the sampled estimate when none is given (it only guides the search).
+    workers : int, optional
+        For ``branch="worst"``: processes proving the branches side by side (forked from this
+        one; default: one per branch; 1: one after the other here). Side by side, each branch
+        gets ``workers / branches`` of the time budget and ``1 / branches`` of the box budget,
+        and all end by the one deadline.
+    """
+
+    tol: float = DEFAULT_TOL
+    max_boxes: int = DEFAULT_MAX_BOXES
+    time_limit: float = DEFAULT_TIME_LIMIT
+    run_sampled: bool = True
+    workers: int | None = None
+
+
 def proven_bounds(
     robot: Robot,
     workspace: Workspace,
+    options: ProofSettings | None = None,
     *,
     branch: str | None = None,
     e_max: float | None = None,
     x_inf: Sequence[float] | None = None,
-    tol: float = DEFAULT_TOL,
-    max_boxes: int = DEFAULT_MAX_BOXES,
-    time_limit: float = DEFAULT_TIME_LIMIT,
     sampled: BoundsResult | None = None,
-    run_sampled: bool = True,
-    workers: int | None = None,
     attained: Sequence[float] | None = None,
+    **settings: Any,
 ) -> ProvenBounds:
     """Prove λ_m, λ_M (37), Φ (28) and a lower bound of σ_min(J) over ``workspace``.
 
@@ -1209,29 +1238,19 @@ def proven_bounds(
     x_inf : (3,) array, optional
         Equilibrium position, m: checks that the error ball ``‖x − x_inf‖ ≤ e_max`` lies
         inside the box (the bounds only cover the motion while it does).
-    tol : float
-        Relative gap target (> 0) between each proven bound of λ_m, λ_M and Φ and the best
-        attained value; σ_min(J) is proved positive and reported with its gap, not refined to it.
-    max_boxes : int
-        Budget: boxes evaluated.
-    time_limit : float
-        Budget: wall-clock seconds (the sampled estimate included).
     sampled : BoundsResult, optional
         A sampled estimate on the same box and branch to compare with (computed with
         :func:`lyapforce.plant.bounds.compute_bounds` when omitted and ``run_sampled``).
-    run_sampled : bool
-        Run the sampled estimate when none is given (it only guides the search).
-    workers : int, optional
-        For ``branch="worst"``: processes proving the branches side by side (forked from this
-        one; default: one per branch; 1: one after the other here). Side by side, each branch
-        gets ``workers / branches`` of the time budget and ``1 / branches`` of the box budget,
-        and all end by the one deadline.
     attained : sequence of 4 floats, optional
         ``(λ_m, λ_M, φ, σ_min(J))`` attained elsewhere (kg, kg, kg/m, m/rad; φ = Φ/e_max),
         which the search's stopping rule counts as attained: for ``branch="worst"`` each
         branch is given the worst case's sampled extremes, so that a branch that does not set
         the worst case stops as soon as its bounds are within ``tol`` of the worst case's
         (its own gaps may stay larger). Only the stopping rule uses them; no bound rests on them.
+    options : ProofSettings, optional
+        How the bounds are proved (gap target, budgets, workers); default ``ProofSettings()``.
+    **settings
+        Fields of :class:`ProofSettings`, each overriding ``options``.
 
     Returns
     -------
@@ -1251,6 +1270,9 @@ def proven_bounds(
     ProofBudgetError
         A budget ran out first; ``.partial`` holds the (valid) bounds proved so far.
     """
+    _opts = merged_options(ProofSettings, options, settings, owner='proven_bounds')
+    tol, max_boxes, time_limit, run_sampled = _opts.tol, _opts.max_boxes, _opts.time_limit, _opts.run_sampled
+    workers,  = _opts.workers,
     t0 = time.perf_counter()
     check_budget(tol, time_limit, max_boxes)
     tol = _check_tol(tol)

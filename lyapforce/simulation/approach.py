@@ -26,6 +26,8 @@ from lyapforce.status import EnvelopeStatus
 from lyapforce.tolerances import SAMPLED_SPECTRAL_RTOL
 
 __all__ = [
+    "ApproachTask",
+    "approach_task",
     "SPEED_RANGE",
     "FIGURE_STIFFNESS",
     "CONTINUOUS_APPROACH_PERIOD",
@@ -54,6 +56,37 @@ CONTINUOUS_APPROACH_PERIOD = 1.0e-4
 
 #: A run whose penetration or speed exceeds these is stopped as diverged (m, m/s).
 _DIVERGED = 1.0
+
+
+@dataclass(frozen=True)
+class ApproachTask:
+    """The loop and the task of an approach run: what :func:`approach_runs` simulates.
+
+    Parameters
+    ----------
+    T : float
+        Sample period, s.
+    f_dn : float
+        Desired normal force, N.
+    setpoint_depth : float
+        ``n^T(x_d - x_0)``, m (> 0: behind the surface).
+    start_offset : float
+        Distance of the start from the surface, m (> 0).
+    settle : float
+        Time simulated after each impact, s.
+    sensor : SensorSpec, optional
+        Filter and delay (noise is not part of the linear analysis).
+    controller : ControllerSpec, optional
+        The integral variant (default ``always``).
+    """
+
+    T: float
+    f_dn: float
+    setpoint_depth: float
+    start_offset: float
+    settle: float
+    sensor: Any = None
+    controller: ControllerSpec | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,13 +139,7 @@ def approach_runs(
     stiffness: Any,
     speed: Any,
     *,
-    T: float,
-    f_dn: float,
-    setpoint_depth: float,
-    start_offset: float,
-    settle: float,
-    sensor: Any = None,
-    controller: ControllerSpec | None = None,
+    task: ApproachTask,
     max_force: float | None = None,
 ) -> ApproachRuns:
     r"""The exact response of the linearised normal loop from rest in free space, batched.
@@ -138,20 +165,9 @@ def approach_runs(
         Controller gains.
     beta, stiffness, speed : array_like
         Broadcast together: inertia (kg), stiffness (N/m), set-point speed (m/s, > 0).
-    T : float
-        Sample period, s.
-    f_dn : float
-        Desired normal force, N.
-    setpoint_depth : float
-        ``n^T(x_d - x_0)``, m (> 0: behind the surface).
-    start_offset : float
-        Distance of the start from the surface, m (> 0).
-    settle : float
-        Time simulated after each impact, s.
-    sensor : SensorSpec, optional
-        Filter and delay (noise is not part of the linear analysis).
-    controller : ControllerSpec, optional
-        The integral variant (default ``always``).
+    task : ApproachTask
+        The loop and the task of the runs: T, force, set-point depth, start offset,
+        settling time, sensor and integral variant.
     max_force : float, optional
         Force limit of :attr:`ApproachRuns.ok`, N.
 
@@ -159,6 +175,8 @@ def approach_runs(
     -------
     ApproachRuns
     """
+    T, f_dn, setpoint_depth = task.T, task.f_dn, task.setpoint_depth
+    start_offset, settle, sensor, controller = task.start_offset, task.settle, task.sensor, task.controller
     cs = controller or ControllerSpec()
     b_arr, k_arr, v_arr = (np.asarray(a, dtype=float).ravel() for a in
                            np.broadcast_arrays(beta, stiffness, speed))
@@ -379,13 +397,7 @@ def approach_speed_max(
     bounds: PlantBounds,
     stiffness: tuple[float, float],
     *,
-    T: float,
-    f_dn: float,
-    setpoint_depth: float,
-    start_offset: float,
-    settle: float,
-    sensor: Any = None,
-    controller: ControllerSpec | None = None,
+    task: ApproachTask,
     max_force: float | None = None,
     speeds: tuple[float, float] = SPEED_RANGE,
     n_scan: int = 16,
@@ -406,20 +418,9 @@ def approach_speed_max(
         λ_m, λ_M, kg.
     stiffness : (float, float)
         ``(k_min, k_max)``, N/m.
-    T : float
-        Sample period, s (> 0).
-    f_dn : float
-        Desired normal force, N.
-    setpoint_depth : float
-        ``n^T(x_d - x_0)``, m.
-    start_offset : float
-        Start distance from the surface, m.
-    settle : float
-        Time simulated after the impact, s.
-    sensor : SensorSpec, optional
-        Filter and delay.
-    controller : ControllerSpec, optional
-        Integral variant.
+    task : ApproachTask
+        The loop and the task of the runs: T, force, set-point depth, start offset,
+        settling time, sensor and integral variant.
     max_force : float, optional
         Force limit, N.
     speeds : (float, float)
@@ -431,6 +432,7 @@ def approach_speed_max(
     -------
     ApproachLimit
     """
+    T, start_offset, sensor, controller = task.T, task.start_offset, task.sensor, task.controller
     cs = controller or ControllerSpec()
     lam_min, lam_max, _ = inertia_range(bounds)
     betas = _grid(lam_min, lam_max, 3)
@@ -441,9 +443,8 @@ def approach_speed_max(
     def run(vs: np.ndarray) -> tuple[ApproachRuns, np.ndarray]:
         V = np.repeat(vs, ng)
         res = approach_runs(
-            gains, np.tile(BB, vs.size), np.tile(KK, vs.size), V, T=T, f_dn=f_dn,
-            setpoint_depth=setpoint_depth, start_offset=start_offset, settle=settle,
-            sensor=sensor, controller=cs, max_force=max_force,
+            gains, np.tile(BB, vs.size), np.tile(KK, vs.size), V,
+            task=replace(task, controller=cs), max_force=max_force,
         )
         return res, res.ok.reshape(vs.size, ng).all(axis=1)
 
@@ -642,26 +643,35 @@ def _setpoint_depth(problem: Problem) -> float:
     return float(env.n @ (np.asarray(problem.task.position) - env.x0))
 
 
-def _approach_loop(problem: Problem) -> dict[str, Any]:
-    """The loop and task keywords of :func:`approach_runs` for a problem.
+def approach_task(problem: Problem) -> ApproachTask:
+    """The loop and task of the approach runs for a problem.
 
     T, or :data:`CONTINUOUS_APPROACH_PERIOD` with an ideal sensor standing in for a
     continuous-time controller (T = 0); the task's force and set-point depth; the start offset
     and settling time of ``[simulation]``; ``[sensor]`` and ``[controller]``.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+
+    Returns
+    -------
+    ApproachTask
     """
     T = float(problem.simulation.sample_period)
-    return dict(T=T if T > 0 else CONTINUOUS_APPROACH_PERIOD, f_dn=float(problem.task.force),
-                setpoint_depth=_setpoint_depth(problem),
-                start_offset=float(problem.simulation.start_offset),
-                settle=float(problem.simulation.duration), sensor=problem.sensor if T > 0 else None,
-                controller=problem.controller)
+    return ApproachTask(T=T if T > 0 else CONTINUOUS_APPROACH_PERIOD, f_dn=float(problem.task.force),
+                        setpoint_depth=_setpoint_depth(problem),
+                        start_offset=float(problem.simulation.start_offset),
+                        settle=float(problem.simulation.duration),
+                        sensor=problem.sensor if T > 0 else None, controller=problem.controller)
 
 
 def envelope_approach(problem: Problem, gains: Gains, plant: PlantBounds) -> ApproachLimit:
     """The one answer to "how fast may the set point approach?" for a problem's gains.
 
     :func:`approach_speed_max` over the problem's stiffness range and ``[λ_m, λ_M]``, with its
-    digital loop (:func:`_approach_loop`) and ``design.max_force``, at the scan's default
+    digital loop (:func:`approach_task`) and ``design.max_force``, at the scan's default
     settings. The envelope reports it and the design requirement (``design.approach_speed``) is
     judged on it, so tune and the envelope cannot disagree. It is a scan: speeds below the
     result passed on the scan's points, not necessarily at every speed between them.
@@ -681,11 +691,11 @@ def envelope_approach(problem: Problem, gains: Gains, plant: PlantBounds) -> App
     """
     from lyapforce.analysis.closedloop import stiffness_range
 
-    run = _approach_loop(problem)
-    if run["start_offset"] <= 0:
+    task = approach_task(problem)
+    if task.start_offset <= 0:
         raise SpecError("simulation.start_offset", "the envelope's approach starts off the "
                         "surface: give a start offset > 0 m.")
-    return approach_speed_max(gains, plant, tuple(stiffness_range(problem.environment)), **run,
+    return approach_speed_max(gains, plant, tuple(stiffness_range(problem.environment)), task=task,
                               max_force=problem.design.max_force)
 
 
@@ -728,13 +738,7 @@ def impact_map(
     gains: Gains,
     beta: float,
     *,
-    T: float,
-    f_dn: float,
-    setpoint_depth: float,
-    start_offset: float,
-    settle: float,
-    sensor: Any = None,
-    controller: ControllerSpec | None = None,
+    task: ApproachTask,
     k_stable: float | None = None,
     stiffness: tuple[float, float] = FIGURE_STIFFNESS,
     speeds: tuple[float, float] = SPEED_RANGE,
@@ -749,16 +753,9 @@ def impact_map(
         Controller gains.
     beta : float
         Inertia, kg.
-    T : float
-        Sample period, s.
-    f_dn : float
-        Desired force, N.
-    setpoint_depth, start_offset, settle : float
-        As in :func:`approach_runs`.
-    sensor : SensorSpec, optional
-        Filter and delay.
-    controller : ControllerSpec, optional
-        Integral variant.
+    task : ApproachTask
+        The loop and the task of the runs: T, force, set-point depth, start offset,
+        settling time, sensor and integral variant.
     k_stable : float, optional
         Stiffness above which the digital loop is unstable (left nan), N/m.
     stiffness, speeds : (float, float)
@@ -770,6 +767,7 @@ def impact_map(
     -------
     ImpactMap
     """
+    f_dn = task.f_dn
     ks = np.geomspace(stiffness[0], stiffness[1], n_k)
     vs = np.geomspace(speeds[0], speeds[1], n_v)
     V, K = np.meshgrid(vs, ks, indexing="ij")
@@ -777,9 +775,7 @@ def impact_map(
     peak = np.full(K.shape, np.nan)
     lost = np.zeros(K.shape, dtype=bool)
     if stable.any():
-        res = approach_runs(gains, beta, K[stable], V[stable], T=T, f_dn=f_dn,
-                            setpoint_depth=setpoint_depth, start_offset=start_offset,
-                            settle=settle, sensor=sensor, controller=controller)
+        res = approach_runs(gains, beta, K[stable], V[stable], task=task)
         pf = np.where(np.isfinite(res.peak_force), res.peak_force, np.nan)
         peak[stable] = pf
         lost[stable] = res.lost_contact

@@ -43,6 +43,7 @@ from lyapforce.runtime.limits import (
     check_workers,
     large_work_allowed,
 )
+from lyapforce.runtime.options import merged_options
 from lyapforce.runtime.progress import progress_bar
 from lyapforce.simulation.simulate import (
     CONTROLLERS,
@@ -55,6 +56,7 @@ from lyapforce.simulation.simulate import (
 from lyapforce.spec import Environment, Gains, Problem, SimulationSpec
 
 __all__ = [
+    "CampaignOptions",
     "Uncertainty",
     "CampaignSample",
     "CampaignRun",
@@ -511,36 +513,14 @@ def campaign_size(
     return est
 
 
-def run_campaign(
-    problem: Problem,
-    gains: Gains,
-    *,
-    runs: int = 100,
-    rho: float | None = None,
-    scheduler: str | None = None,
-    workers: int = 2,
-    seed: int = 0,
-    scenario: str = "unplanned",
-    controller: str = "paper",
-    duration: float | None = None,
-    sample_period: float | None = None,
-    uncertainty: Uncertainty | None = None,
-    show_progress: bool | None = None,
-    connect_timeout: float = 10.0,
-    executor: str = "auto",
-) -> CampaignResult:
-    """Run a campaign of closed-loop simulations over sampled uncertainty.
+@dataclass(frozen=True)
+class CampaignOptions:
+    """How a campaign is run: the settings of :func:`run_campaign`, each with its default.
 
     Parameters
     ----------
-    problem : Problem
-        The nominal problem.
-    gains : Gains
-        The gains every run uses.
     runs : int
         Number of runs.
-    rho : float, optional
-        Certificate ρ (for V(t) in continuous-time runs).
     scheduler : str, optional
         Address of a running Dask scheduler (``tcp://host:8786``); the runs go there.
     workers : int
@@ -561,8 +541,6 @@ def run_campaign(
         Controller period, s (default: the problem's).
     uncertainty : Uncertainty, optional
         What to vary.
-    show_progress : bool, optional
-        Progress bar (default: when stderr is a terminal).
     connect_timeout : float
         Seconds to wait for the scheduler at ``scheduler``.
     executor : {"auto", "processes", "serial", "dask"}
@@ -570,6 +548,46 @@ def run_campaign(
         on this machine (forked, so they start in milliseconds and share the loaded robot
         and compiled simulation core), or this process when ``workers = 0``. ``"dask"``
         without a scheduler starts a LocalCluster of ``workers``. Same seed, same runs.
+    """
+
+    runs: int = 100
+    scheduler: str | None = None
+    workers: int = 2
+    seed: int = 0
+    scenario: str = "unplanned"
+    controller: str = "paper"
+    duration: float | None = None
+    sample_period: float | None = None
+    uncertainty: Uncertainty | None = None
+    connect_timeout: float = 10.0
+    executor: str = "auto"
+
+
+def run_campaign(
+    problem: Problem,
+    gains: Gains,
+    options: CampaignOptions | None = None,
+    *,
+    rho: float | None = None,
+    show_progress: bool | None = None,
+    **settings: Any,
+) -> CampaignResult:
+    """Run a campaign of closed-loop simulations over sampled uncertainty.
+
+    Parameters
+    ----------
+    problem : Problem
+        The nominal problem.
+    gains : Gains
+        The gains every run uses.
+    rho : float, optional
+        Certificate ρ (for V(t) in continuous-time runs).
+    show_progress : bool, optional
+        Progress bar (default: when stderr is a terminal).
+    options : CampaignOptions, optional
+        How a campaign is run; default ``CampaignOptions()``.
+    **settings
+        Fields of :class:`CampaignOptions`, each overriding ``options``.
 
     Returns
     -------
@@ -582,6 +600,10 @@ def run_campaign(
     SimulationError
         If the Dask cluster cannot be started or reached, or the scheduler given has no workers.
     """
+    _opts = merged_options(CampaignOptions, options, settings, owner='run_campaign')
+    runs, scheduler, workers, seed = _opts.runs, _opts.scheduler, _opts.workers, _opts.seed
+    scenario, controller, duration, sample_period = _opts.scenario, _opts.controller, _opts.duration, _opts.sample_period
+    uncertainty, connect_timeout, executor = _opts.uncertainty, _opts.connect_timeout, _opts.executor
     if scenario not in SCENARIOS:
         raise SpecError("scenario", f"unknown scenario {scenario!r}; choose one of {', '.join(SCENARIOS)}.")
     if controller not in CONTROLLERS:

@@ -43,7 +43,7 @@ machine code (about 0.4 s).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -52,6 +52,7 @@ from lyapforce.derivation.results import control_laws
 from lyapforce.errors import interrupted
 
 __all__ = [
+    "CompiledRun",
     "CompiledModel",
     "FastRecord",
     "export_model",
@@ -843,19 +844,12 @@ def _record(out: tuple, dt: float) -> FastRecord:
     return FastRecord(*arrays, t_div, x_div if diverged else None, xdot_div if diverged else None)
 
 
-def run(
-    model: CompiledModel, *, controller: str, gains: Any, m_d: float | None, q0: Array, qd0: Array,
-    integral0: Array, x_d0: Array, x_d1: Array, n: Array, x0: Array, k: float, f_d: Array,
-    x_inf: Array, steps: int, integrator: str, r2: float, v2max: float, T: float = 0.0,
-    i_switch: int = 0, substeps: int = 1, noise: Array | None = None, alpha: float = 1.0,
-    h: float | None = None, t_switch: float = 0.0,
-) -> FastRecord:
-    """The loop of ``simulate._run_digital`` (``T > 0``) or ``simulate._run_continuous``, compiled.
+@dataclass(frozen=True)
+class CompiledRun:
+    """One run of the compiled loop: start, plane, law, integrator and timing (:func:`run`).
 
     Parameters
     ----------
-    model : CompiledModel
-        The arm.
     controller : {"paper", "full"}
         Law (16) or full compensation (9)+(11).
     gains : Gains
@@ -896,6 +890,54 @@ def run(
     t_switch : float
         Continuous: time of the set-point change, s.
     """
+
+    controller: str
+    gains: Any
+    m_d: float | None
+    q0: Array
+    qd0: Array
+    integral0: Array
+    x_d0: Array
+    x_d1: Array
+    n: Array
+    x0: Array
+    k: float
+    f_d: Array
+    x_inf: Array
+    steps: int
+    integrator: str
+    r2: float
+    v2max: float
+    T: float = 0.0
+    i_switch: int = 0
+    substeps: int = 1
+    noise: Array | None = None
+    alpha: float = 1.0
+    h: float | None = None
+    t_switch: float = 0.0
+
+
+def run(model: CompiledModel, spec: CompiledRun | None = None, **fields: Any) -> FastRecord:
+    """The loop of ``simulate._run_digital`` (``T > 0``) or ``simulate._run_continuous``, compiled.
+
+    Parameters
+    ----------
+    model : CompiledModel
+        The arm.
+    spec : CompiledRun, optional
+        The run; its fields may also be given as keywords (they replace ``spec``'s).
+    **fields
+        Fields of :class:`CompiledRun`.
+
+    Returns
+    -------
+    FastRecord
+    """
+    r = CompiledRun(**fields) if spec is None else replace(spec, **fields)
+    controller, gains, m_d, q0, qd0 = r.controller, r.gains, r.m_d, r.q0, r.qd0
+    integral0, x_d0, x_d1, n, x0, k, f_d = r.integral0, r.x_d0, r.x_d1, r.n, r.x0, r.k, r.f_d
+    x_inf, steps, integrator, r2, v2max, T = r.x_inf, r.steps, r.integrator, r.r2, r.v2max, r.T
+    i_switch, substeps, noise, alpha, h, t_switch = r.i_switch, r.substeps, r.noise, r.alpha, r.h, r.t_switch
     gv = np.array([gains.kp, gains.kd, gains.kf, gains.ki], dtype=float)
     md = 1.0 if m_d is None else float(m_d)  # the paper's law does not read it
     nrm = np.asarray(n, dtype=float)

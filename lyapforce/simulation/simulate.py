@@ -49,7 +49,7 @@ import collections
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -66,6 +66,7 @@ from lyapforce.derivation.results import control_laws
 from lyapforce.errors import LyapforceError, SimulationError, SpecError
 from lyapforce.plant.robots import Robot
 from lyapforce.runtime.limits import check_simulation
+from lyapforce.runtime.options import merged_options
 from lyapforce.spec import Gains, Problem, RobotSpec, SensorSpec, check_delay_within_run, to_dict
 
 __all__ = [
@@ -82,6 +83,7 @@ __all__ = [
     "lyapunov_values",
     "simulation_problem",
     "POINT_MODEL_NOTE",
+    "SimulationOptions",
     "simulate",
     "python_only_reason",
 ]
@@ -522,7 +524,6 @@ def simulation_problem(problem: Problem) -> tuple[Problem, str | None]:
     """
     if problem.robot is not None:
         return problem, None
-    from dataclasses import replace
 
     return replace(problem, robot=RobotSpec(name="point")), POINT_MODEL_NOTE
 
@@ -539,38 +540,12 @@ def _robot_for(problem: Problem) -> Robot:
     return load_robot(problem.robot)
 
 
-# --------------------------------------------------------------------------- simulate
-def simulate(
-    problem: Problem,
-    gains: Gains,
-    *,
-    controller: str = "paper",
-    scenario: str = "contact",
-    rho: float | None = None,
-    robot: Robot | None = None,
-    duration: float | None = None,
-    sample_period: float | None = None,
-    step: float | None = None,
-    substeps: int = 1,
-    integrator: str = "rk4",
-    sensor: SensorModel | None = None,
-    desired_mass: float | None = None,
-    tangential_offset: float = 0.01,
-    setpoint_step: float = 0.05,
-    q_guess: Array | None = None,
-    compute_lyapunov: bool = True,
-    engine: str = "auto",
-    controller_spec: Any = None,
-) -> SimulationResult:
-    """Simulate the arm of ``problem`` under a force/position controller.
+@dataclass(frozen=True)
+class SimulationOptions:
+    """How one run of :func:`simulate` is made; every default of a run lives here.
 
     Parameters
     ----------
-    problem : Problem
-        Robot, plane (``normal``, ``point``, nominal ``stiffness``), task (x_d, f_dn)
-        and simulation settings (duration, sample period, start offset).
-    gains : Gains
-        k_P, k_D, k_F, k_I.
     controller : {"paper", "full"}
         The law (16), or full compensation (9)+(11).
     scenario : {"contact", "unplanned", "setpoint"}
@@ -580,10 +555,6 @@ def simulate(
         the plane, which the controller does not know); ``"setpoint"``: from the exact
         equilibrium (12) with the force integral at its equilibrium value, then x_d
         steps by ``setpoint_step`` m along the plane at a third of the run.
-    rho : float, optional
-        ρ of the gains' certificate, used for V(t). None: V is not computed.
-    robot : Robot, optional
-        A loaded arm model (saves loading it again); default ``load_robot(problem.robot)``.
     duration : float, optional
         Simulated time, s; default ``problem.simulation.duration``.
     sample_period : float, optional
@@ -622,6 +593,56 @@ def simulate(
         Integral variant and approach-speed limit of the set point; default
         ``problem.controller``. In contact every variant is the law (16) (same steady state
         (12)–(13)); they differ in free space. Non-``always`` variants need T > 0.
+    """
+
+    controller: str = "paper"
+    scenario: str = "contact"
+    duration: float | None = None
+    sample_period: float | None = None
+    step: float | None = None
+    substeps: int = 1
+    integrator: str = "rk4"
+    sensor: SensorModel | None = None
+    desired_mass: float | None = None
+    tangential_offset: float = 0.01
+    setpoint_step: float = 0.05
+    q_guess: Array | None = None
+    compute_lyapunov: bool = True
+    engine: str = "auto"
+    controller_spec: Any = None
+
+
+# --------------------------------------------------------------------------- simulate
+def simulate(
+    problem: Problem,
+    gains: Gains,
+    options: SimulationOptions | None = None,
+    *,
+    rho: float | None = None,
+    robot: Robot | None = None,
+    **settings: Any,
+) -> SimulationResult:
+    """Simulate the arm of ``problem`` under a force/position controller.
+
+    How the run is made (controller, scenario, duration, period, integrator, sensor, engine,
+    ...) is a :class:`SimulationOptions`; its fields may also be given as keywords, which
+    override ``options`` (``simulate(problem, gains, controller="full")``).
+
+    Parameters
+    ----------
+    problem : Problem
+        Robot, plane (``normal``, ``point``, nominal ``stiffness``), task (x_d, f_dn)
+        and simulation settings (duration, sample period, start offset).
+    gains : Gains
+        k_P, k_D, k_F, k_I.
+    rho : float, optional
+        ρ of the gains' certificate, used for V(t). None: V is not computed.
+    robot : Robot, optional
+        A loaded arm model (saves loading it again); default ``load_robot(problem.robot)``.
+    options : SimulationOptions, optional
+        How the run is made; default ``SimulationOptions()``.
+    **settings
+        Fields of :class:`SimulationOptions`, each overriding ``options``.
 
     Returns
     -------
@@ -635,6 +656,12 @@ def simulate(
     SimulationError
         If the start configuration cannot be reached.
     """
+    opts = merged_options(SimulationOptions, options, settings, owner="simulate")
+    controller, scenario, duration = opts.controller, opts.scenario, opts.duration
+    sample_period, step, substeps, integrator = opts.sample_period, opts.step, opts.substeps, opts.integrator
+    sensor, desired_mass, q_guess, engine = opts.sensor, opts.desired_mass, opts.q_guess, opts.engine
+    tangential_offset, setpoint_step = opts.tangential_offset, opts.setpoint_step
+    compute_lyapunov, controller_spec = opts.compute_lyapunov, opts.controller_spec
     if controller not in CONTROLLERS:
         raise SpecError("controller", f"unknown controller {controller!r}; choose one of {', '.join(CONTROLLERS)}.")
     if scenario not in SCENARIOS:
