@@ -24,10 +24,8 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import os
 import pprint
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +42,7 @@ from lyapforce.derivation.symbolic import (
     _make_symbols,
     derive,
 )
+from lyapforce.runtime.io import atomic_write
 
 __all__ = [
     "AFFINE_GAINS", "LAW_TABLE", "affine_parts", "form_table", "derived_forms", "law_sources", "laws_hash",
@@ -436,16 +435,7 @@ def write_module(path: Path | None = None) -> Path:
     """
     target = Path(_forms.__file__).resolve().parent / _forms.SHIPPED_MODULE if path is None else path
     text = module_source()
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=".derived-", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)  # mkstemp makes it private; a package file is world-readable
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write(target, text)
     return target
 
 

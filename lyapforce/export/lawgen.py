@@ -16,15 +16,15 @@ component index ``i``, so that the exported controller loops over ``i < LF_M`` f
 from __future__ import annotations
 
 import hashlib
-import os
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
 from sympy.printing.pycode import PythonCodePrinter
+
+from lyapforce.runtime.io import atomic_write
 
 __all__ = ["LAW_OBJECT", "law_component", "law_texts", "module_source", "write_module", "main"]
 
@@ -164,16 +164,7 @@ def write_module(path: Path | None = None) -> Path:
     """
     target = Path(__file__).resolve().parent / "_law.py" if path is None else path
     text = module_source()
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=".law-", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write(target, text)
     return target
 
 

@@ -519,36 +519,15 @@ class Arm6:
     def _newton(self, p_t: np.ndarray, R_t: np.ndarray, q0: np.ndarray) -> np.ndarray | None:
         """Damped Newton on the pose error ``(p_t − p, log(R_t Rᵀ))`` with the geometric J."""
         pin = _pin()
-        q = q0.copy()
 
-        def err_of(qq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        def residual(qq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            # R_t = exp([e_ω]×) R: a small rotation δ = J_ω dq applied to R (base axes) meets
+            # R_t for δ = e_ω, so the Newton step solves J dq = (e_p, e_ω)
             J = np.array(pin.computeFrameJacobian(self.model, self.data, qq, self.frame_id, self._lwa))
             M = self.data.oMf[self.frame_id]
             return np.concatenate([p_t - M.translation, np.array(pin.log3(R_t @ M.rotation.T))]), J
 
-        err, J = err_of(q)
-        nerr = float(np.linalg.norm(err))
-        for _ in range(_IK_MAX_ITER):
-            if nerr <= tol.IK_POSITION_ATOL:
-                return q
-            # R_t = exp([e_ω]×) R: a small rotation δ = J_ω dq applied to R (base axes) meets
-            # R_t for δ = e_ω, so the Newton step solves J dq = (e_p, e_ω)
-            dq = np.linalg.lstsq(J, err, rcond=1e-8)[0]
-            n = float(np.linalg.norm(dq))
-            if n > _IK_MAX_STEP:
-                dq *= _IK_MAX_STEP / n
-            step = 1.0
-            for _ls in range(12):
-                qn = q + step * dq
-                en, Jn = err_of(qn)
-                nn = float(np.linalg.norm(en))
-                if nn < nerr:
-                    break
-                step *= 0.5
-            else:
-                return None
-            q, err, nerr, J = qn, en, nn, Jn
-        return q if nerr <= tol.IK_POSITION_ATOL else None
+        return _robots.damped_newton(residual, q0, max_iter=_IK_MAX_ITER, max_step=_IK_MAX_STEP)
 
     def _seed_grid(self) -> list[np.ndarray]:
         if self._grid is None:

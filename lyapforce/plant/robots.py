@@ -89,7 +89,7 @@ import sys
 import tempfile
 import warnings
 from abc import ABC, abstractmethod
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -112,6 +112,7 @@ from lyapforce.spec import (
 )
 
 __all__ = [
+    "damped_newton",
     "OperationalState",
     "Robot",
     "PinocchioRobot",
@@ -155,6 +156,59 @@ SUGGESTED_WORKSPACES: dict[str, tuple[tuple[float, float, float], tuple[float, f
 
 _IK_MAX_ITER = 60
 _IK_MAX_STEP = 0.5  # rad (or m) per Newton step
+
+
+def damped_newton(
+    residual: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+    q0: np.ndarray,
+    *,
+    max_iter: int = _IK_MAX_ITER,
+    max_step: float = _IK_MAX_STEP,
+) -> np.ndarray | None:
+    """Damped Newton with backtracking on a kinematic residual, the one IK iteration of the plant.
+
+    Each step solves ``J dq = e`` in the least-squares sense, is capped at ``max_step`` and
+    halved until ``|e|`` decreases (at most 12 halvings).
+
+    Parameters
+    ----------
+    residual : callable
+        ``residual(q) -> (e, J)``: the task-space error (target minus reached) and the Jacobian
+        of the reached task coordinates at ``q`` (so that ``J dq = e`` reduces ``e``).
+    q0 : ndarray
+        Start configuration.
+    max_iter : int
+        Newton iterations.
+    max_step : float
+        Largest step norm, rad (or m).
+
+    Returns
+    -------
+    ndarray or None
+        ``q`` with ``|e(q)| <= IK_POSITION_ATOL``, or None when the iteration does not converge.
+    """
+    q = np.array(q0, dtype=float)
+    err, J = residual(q)
+    nerr = float(np.linalg.norm(err))
+    for _ in range(max_iter):
+        if nerr <= tol.IK_POSITION_ATOL:
+            return q
+        dq = np.linalg.lstsq(J, err, rcond=1e-8)[0]
+        n = float(np.linalg.norm(dq))
+        if n > max_step:
+            dq *= max_step / n
+        step = 1.0
+        for _ls in range(12):  # backtracking: accept the first step that lowers |e|
+            qn = q + step * dq
+            en, Jn = residual(qn)
+            nn = float(np.linalg.norm(en))
+            if nn < nerr:
+                break
+            step *= 0.5
+        else:
+            return None
+        q, err, nerr, J = qn, en, nn, Jn
+    return q if nerr <= tol.IK_POSITION_ATOL else None
 # Structure test of the branch naming: axes parallel / perpendicular to within this (|sin|
 # or |cos| of the angle), a lateral shoulder offset counted when larger than this, m.
 _AXIS_ATOL = 1e-6
@@ -573,30 +627,12 @@ class Robot(ABC):
 
     def _newton(self, x: np.ndarray, q0: np.ndarray) -> np.ndarray | None:
         """Damped Newton iterations on ``fk(q) = x`` from ``q0``; None if no convergence."""
-        q = q0.copy()
-        xq, J = self.kinematics(q)
-        err = x - xq
-        nerr = float(np.linalg.norm(err))
-        for _ in range(_IK_MAX_ITER):
-            if nerr <= tol.IK_POSITION_ATOL:
-                return q
-            dq = np.linalg.lstsq(J, err, rcond=1e-8)[0]
-            n = float(np.linalg.norm(dq))
-            if n > _IK_MAX_STEP:
-                dq *= _IK_MAX_STEP / n
-            step = 1.0
-            for _ls in range(12):  # backtracking: accept the first step that lowers |x - fk(q)|
-                qn = q + step * dq
-                xn, Jn = self.kinematics(qn)
-                en = x - xn
-                nn = float(np.linalg.norm(en))
-                if nn < nerr:
-                    break
-                step *= 0.5
-            else:
-                return None
-            q, err, nerr, J = qn, en, nn, Jn
-        return q if nerr <= tol.IK_POSITION_ATOL else None
+
+        def residual(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            xq, J = self.kinematics(q)
+            return x - xq, J
+
+        return damped_newton(residual, q0)
 
     def branch_seeds(self, branch: str | None) -> list[np.ndarray]:
         """Starting configurations of the IK for ``branch`` (None: every seed).
