@@ -824,7 +824,7 @@ def test_pdf_envelope_section_has_the_numbers_scope_summary_and_figure(envelope_
     # Lines may break after "/" or a hyphen ("N/ m", "bounce- free" once the break is a space).
     text = re.sub(r"([/-]) ", r"\1", re.sub(r"\s+", " ", _pdf_text(pdf)))
     section = text[text.rindex("Envelope Conditions (41)–(43)"):text.rindex("Versions and reproduction")]
-    line = env.summary()
+    line = env.summary(plain=False)  # the report's number style
     assert line in section
     summary = text[text.index("(b) The linearised loop"):text.index("(c) What the simulations showed")]
     assert line in summary
@@ -885,7 +885,7 @@ def test_pdf_label_value_tables_give_long_text_a_wide_column(envelope_job):
         single = sum(len(line.split()) == 1 for line in lines)
         assert single <= 0.15 * len(lines), f"{name}: {single} of {len(lines)} lines hold one word"
     # The envelope's one-line verdict (23 words), a value in summary (b): a few lines, not 26.
-    line = job.envelope.summary()
+    line = job.envelope.summary(plain=False)  # the report's number style
     assert len(line.split()) > 15
     assert _lines_spanned(sections["summary"], line) <= 3
 
