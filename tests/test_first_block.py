@@ -51,7 +51,22 @@ def test_first_block_when_one_line_fails():
     assert "bounce-free approach" in lines[0]
     approach = next(ln for ln in lines if ln.strip()[2:].startswith("bounce-free approach"))
     assert approach.strip().startswith(MARK_FAIL)
-    assert not first_block(job)["ok"]
+    fb = first_block(job)
+    assert not fb["ok"]
+    # the default problem asks for no approach speed or force limit: the failing answer is
+    # shown and marked, but the job is "met" (exit 0 of tune --report)
+    assert fb["met"] and not next(ln for ln in fb["lines"] if ln["question"] == "bounce-free approach")["required"]
+
+
+def test_a_failing_required_answer_makes_the_job_not_met(default_job):
+    """A force limit the runs exceed is a requirement the problem sets: the job is not met."""
+    assert first_block(default_job)["met"]
+    strict = replace(default_job, problem=replace(
+        default_job.problem, design=replace(default_job.problem.design, max_force=1.0)))
+    fb = first_block(strict)
+    peak = next(ln for ln in fb["lines"] if ln["question"] == "peak force")
+    assert peak["required"] and peak["ok"] is False and peak["mark"] == MARK_FAIL
+    assert not fb["met"] and not fb["ok"]
 
 
 def test_the_report_keeps_the_printed_integral_as_the_comparison_case(default_job):

@@ -403,8 +403,8 @@ def tune_command(
         typer.echo(
             f"report written to {files.html}, {files.pdf} and {Path(report) / REPORT_JSON}", err=as_json
         )
-        if not as_json and not first_block(job)["ok"]:
-            raise typer.Exit(EXIT_NOT_MET)  # an answer of the first block fails: "not met"
+        if not first_block(job)["met"]:
+            raise typer.Exit(EXIT_NOT_MET)  # a required answer of the first block fails: "not met"
 
 
 def tune_json(run: Design) -> dict:

@@ -473,7 +473,12 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``{"headline": str, "ok": bool, "lines": [{"mark", "ok", "question", "answer"}]}``
+        ``{"headline": str, "ok": bool, "met": bool, "lines": [{"mark", "ok", "question",
+        "answer", "required"}]}``: ``ok`` when no line fails; ``met`` when no *required* line
+        fails — the certificate, the stiffness range and the sample period of the problem, and
+        the requirements it sets (an approach speed, ``design.max_force``). An answer to a
+        question the problem asks nothing of (no set-point speed or force limit) is shown, and
+        marked, but does not make the job "not met".
         (at most 5 lines; with the headline and the reference, at most 8 printed lines).
     """
     from lyapforce.gains.requirement import requirement_speed
@@ -487,8 +492,12 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
     k_lo, k_hi = float(env_spec.stiffness_min), float(env_spec.stiffness_max)
     lines: list[dict[str, Any]] = []
 
-    def add(question: str, ok: bool | None, answer: str) -> None:
-        lines.append({"mark": _mark(ok), "ok": ok, "question": question, "answer": answer})
+    def add(question: str, ok: bool | None, answer: str, *, required: bool = True) -> None:
+        # required: the answer is about the problem as given (its certificate, stiffness range,
+        # sample period, or a requirement it sets); the others answer a question the problem
+        # asks nothing of (an approach speed or a force limit it does not set)
+        lines.append({"mark": _mark(ok), "ok": ok, "question": question, "answer": answer,
+                      "required": required})
 
     lam_min = getattr(pb, "lambda_min", None)
     lam = (f"λ in [{f(lam_min)}, {f(pb.lambda_max)}] kg" if lam_min is not None
@@ -520,7 +529,8 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
         v_req = requirement_speed(p)
         if a.speed_max is None:
             add("bounce-free approach", False,
-                f"none down to the slowest speed scanned ({a.integral} integral: {a.failure})")
+                f"none down to the slowest speed scanned ({a.integral} integral: {a.failure})",
+                required=v_req is not None)
         else:
             ok = v_req is None or a.speed_max >= v_req
             need = ("" if v_req is None else
@@ -528,7 +538,7 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
                     else f"; design.approach_speed = {f(v_req, unit='m/s')}")
             add("bounce-free approach", ok,
                 f"on a scan of set-point speeds up to {f(a.speed_max, unit='m/s')} "
-                f"({a.integral} integral){need}")
+                f"({a.integral} integral){need}", required=v_req is not None)
 
     f_d = float(p.task.force)
     mf = p.design.max_force
@@ -549,7 +559,7 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
              else "design.max_force not set")
     if parts:
         add("peak force", None if mf is None or worst is None else worst <= mf,
-            ", ".join(parts) + f" (f_d = {f(f_d, unit='N')}; {limit})")
+            ", ".join(parts) + f" (f_d = {f(f_d, unit='N')}; {limit})", required=mf is not None)
 
     if T > 0 and b is not None and b.period_limit is not None:
         lim = b.period_limit
@@ -567,7 +577,8 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
                     f"({', '.join(ln['question'] for ln in failed)})")
     else:
         headline = "NOT CERTIFIED"
-    return {"headline": headline, "ok": job.certified and not failed, "lines": lines}
+    met = job.certified and not any(ln["required"] for ln in failed)
+    return {"headline": headline, "ok": job.certified and not failed, "met": met, "lines": lines}
 
 
 def first_block_text(job: JobResult, report: str | None = None) -> list[str]:
