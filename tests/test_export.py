@@ -68,6 +68,11 @@ VARIANTS = [
     ("always-delay1", dict(cutoff_hz=None, delay_samples=1), dict(integral="always")),
     ("in_contact-ramp-filter1-delay1", dict(cutoff_hz=80.0, filter_order=1, delay_samples=1),
      dict(integral="in_contact", approach_speed_limit=0.02)),
+    # [digital-loop] the command computed at sample j applied at j + 1
+    ("always-computation-delay1", dict(cutoff_hz=None, delay_samples=0),
+     dict(integral="always", computation_delay=1)),
+    ("in_contact-filter2-delay2-computation-delay1", {},
+     dict(integral="in_contact", computation_delay=1)),
 ]
 
 
@@ -180,12 +185,15 @@ def test_generator_takes_m_and_the_computation_delay(base, tmp_path):
     (tmp_path / "lyapforce_controller.h").write_text(c_header(six))
     src = tmp_path / "six.c"
     src.write_text('#include "lyapforce_controller.h"\n#if LF_M != 6\n#error LF_M\n#endif\n'
-                   "int main(void) { lf_state s; double x[LF_M] = {0.0}, u[LF_M]; lf_reset(&s);\n"
-                   "  lf_step(lf_certified_params(), &s, x, x, x, x, u); return u[0] == 0.0 ? 0 : 1; }\n")
+                   "int main(void) { lf_state s; double x[LF_M] = {0.0}, u1[LF_M], u2[LF_M]; int i;\n"
+                   "  lf_reset(&s); lf_step(lf_certified_params(), &s, x, x, x, x, u1);\n"
+                   "  x[0] = 0.1; lf_step(lf_certified_params(), &s, x, x, x, x, u2);\n"
+                   "  for (i = 0; i < LF_M; ++i) if (u2[i] != u1[i]) return 1;\n"
+                   "  return u1[0] == 0.0 ? 2 : 0; }\n")
     r = subprocess.run([CC, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", str(src), "-o",
                         str(tmp_path / "six"), "-lm"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    # with the computation delay the first sample applies the held u = 0
+    # with the computation delay the second sample returns the first's command (the first its own)
     assert subprocess.run([str(tmp_path / "six")]).returncode == 0
     with pytest.raises(ValueError, match="LF_M"):
         c_header(ctrl, m=6)
@@ -203,6 +211,7 @@ def test_random_inputs_same_u(base, tmp_path, rng):
         c = _CController(lib)
         mod = _py_module(python_module(ctrl), name)
         p, s = mod["certified_params"](), mod["State"]()
+        prev = None
         for _ in range(300):
             x = rng.normal([0.4, 0.0, 0.15], 0.05)
             xdot, f, g = rng.normal(0, 0.3, 3), rng.normal([0, 0, -10], 5.0, 3), rng.normal(0, 20, 3)
@@ -211,8 +220,12 @@ def test_random_inputs_same_u(base, tmp_path, rng):
             u_c = c.step(x, xdot, f, g)
             u_sim = np.array(law(ctrl.kp, ctrl.kd, ctrl.kf, ctrl.ki, x.tolist(), xdot.tolist(), s.xd,
                                  list(ctrl.f_d), s.fm, w_before, eye, g.tolist()))
-            assert _rel(u_c, u_sim) <= RTOL, name
-            assert _rel(u_py, u_sim) <= RTOL, name
+            # with a computation delay the command returned is the previous sample's (the first
+            # sample's own on the first)
+            expected = u_sim if not ctrl.computation_delay or prev is None else prev
+            prev = u_sim
+            assert _rel(u_c, expected) <= RTOL, name
+            assert _rel(u_py, expected) <= RTOL, name
             assert np.allclose([lib.w_w(c.state, i) for i in range(3)], s.w, rtol=RTOL, atol=1e-300)
 
 
@@ -221,7 +234,7 @@ def _replay(ctrl, rec, robot, lib, mod):
     eye = np.eye(3).tolist()
     c = _CController(lib)
     p, s = mod["certified_params"](), mod["State"]()
-    worst = 0.0
+    worst, prev = 0.0, None
     for i in range(len(rec.t)):
         x, xdot, f = rec.x[i], rec.xdot[i], rec.f[i]
         g = np.linalg.solve(rec.J[i].T, robot.gravity(rec.q[i]))  # g(x) = J^-T g_Q (3c)
@@ -230,7 +243,10 @@ def _replay(ctrl, rec, robot, lib, mod):
         # the simulator's own law on the simulator's recorded set point, filtered force, integral
         u_sim = np.array(law(ctrl.kp, ctrl.kd, ctrl.kf, ctrl.ki, x.tolist(), xdot.tolist(), rec.xd[i].tolist(),
                              list(ctrl.f_d), rec.fm[i].tolist(), rec.integral[i].tolist(), eye, g.tolist()))
-        worst = max(worst, _rel(u_c, u_sim), _rel(u_py, u_sim))
+        # with a computation delay the command returned is the previous sample's
+        expected = u_sim if not ctrl.computation_delay or i == 0 else prev
+        prev = u_sim
+        worst = max(worst, _rel(u_c, expected), _rel(u_py, expected))
         assert np.allclose(s.fm, rec.fm[i], rtol=RTOL, atol=1e-12), i
         assert np.allclose(s.xd, rec.xd[i], rtol=RTOL, atol=0.0), i
     return worst
@@ -498,17 +514,10 @@ def test_cli_export_uses_the_tuned_design_not_a_gains_table(base, tmp_path):
 
 def test_an_analog_filter_is_stated_not_implemented(base):
     """With the filter in the hardware the files say what it must be; the chain is the delay alone."""
-    from dataclasses import dataclass
-
     from lyapforce.export.controller import header_lines
 
-    @dataclass(frozen=True)
-    class AnalogSensor(SensorSpec):  # the [sensor] filter = "analog" of the digital-loop work
-        filter: str = "analog"
-
     p = base.problem
-    analog = controller_export(replace(base, problem=replace(p, sensor=AnalogSensor(**{
-        k: getattr(p.sensor, k) for k in SensorSpec.__dataclass_fields__}))))
+    analog = controller_export(replace(base, problem=replace(p, sensor=replace(p.sensor, filter="analog"))))
     digital = controller_export(base)
     assert analog.sensor.states == p.sensor.delay_samples  # no filter states: the delay line only
     assert digital.sensor.states == p.sensor.delay_samples + p.sensor.filter_order

@@ -272,10 +272,11 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
         f"        {target}[i] = {C_LAW};",
         "    }",
     ]
-    if delay:  # [digital-loop] computation delay: apply the u of the previous sample
+    if delay:  # [digital-loop] computation delay: apply the u of the previous sample (the first
+        # sample after a reset applies its own, as the simulator's digital loop does)
         L += [
             "    for (i = 0; i < LF_M; ++i) {",
-            "        u[i] = s->u_held[i];",
+            "        u[i] = s->j == 0 ? un[i] : s->u_held[i];",
             "        s->u_held[i] = un[i];",
             "    }",
         ]

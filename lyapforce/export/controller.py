@@ -71,7 +71,9 @@ STEP_CONVENTION = (
     "(per component; delay line then filter; s starts at the steady state of the first sample); "
     "(3) law (16): u = -k_D xdot + k_P (x_d - x) + g + f_d + k_F (f_d - m) + k_I w; "
     "(4) integral w += T (f_d - m) (always; in_contact: only when n.m > threshold; clamped: then "
-    "w scaled back to |w| <= limit), w = 0 after a reset; u is held until the next sample (ZOH)."
+    "w scaled back to |w| <= limit), w = 0 after a reset; u is held until the next sample (ZOH). "
+    "With a computation delay of one sample, the u returned at sample j is the one computed at "
+    "j - 1 (the first sample after a reset returns its own)."
 )
 
 

@@ -109,8 +109,8 @@ def step(p, s, x, xdot, f, g):
         fm = [float(f[i]) for i in range(M)]
     # (3) the law (16), generated from the derivation
     u = [{law} for i in range(M)]
-    if COMPUTATION_DELAY:  # apply the u of the previous sample
-        u, s.u_held = s.u_held, u
+    if COMPUTATION_DELAY:  # apply the u of the previous sample (the first sample its own)
+        u, s.u_held = (u if s.j == 0 else s.u_held), u
     s.fm, s.xd = fm, xd
     # (4) the force integral, held with the sample (rectangle rule)
     if p.integral == INTEGRAL_IN_CONTACT:
