@@ -21,7 +21,7 @@ import math
 import re
 import tomllib
 from collections.abc import Mapping, Sequence
-from dataclasses import MISSING, asdict, dataclass, field, fields
+from dataclasses import MISSING, dataclass, field, fields
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -73,6 +73,11 @@ __all__ = [
 ]
 
 Vec3 = tuple[float, float, float]
+#: Three closed intervals ``((lo, hi), (lo, hi), (lo, hi))``: a box of the components of φ, rad.
+Box3 = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
+#: Field metadata: the field is left out of :func:`to_dict` while its value is None (the
+#: 6-DOF keys, so that a 3-DOF problem's document, report.json and cache keys do not change).
+OMIT_NONE = "omit_if_none"
 
 
 # --------------------------------------------------------------------------- helpers
@@ -380,9 +385,19 @@ class NumberRange:
 
 
 def _within(minimum: float | None = None, *, exclusive: bool = False, maximum: float | None = None,
-            why: str = "", **kwargs: Any) -> Any:
-    """A dataclass field whose admitted values are ``NumberRange(minimum, exclusive, maximum, why)``."""
-    return field(metadata={RANGE: NumberRange(minimum, exclusive, maximum, why)}, **kwargs)
+            why: str = "", omit_if_none: bool = False, **kwargs: Any) -> Any:
+    """A dataclass field whose admitted values are ``NumberRange(minimum, exclusive, maximum, why)``.
+
+    ``omit_if_none``: left out of :func:`to_dict` while None (:data:`OMIT_NONE`)."""
+    meta: dict[str, Any] = {RANGE: NumberRange(minimum, exclusive, maximum, why)}
+    if omit_if_none:
+        meta[OMIT_NONE] = True
+    return field(metadata=meta, **kwargs)
+
+
+def _six_dof_field() -> Any:
+    """A 6-DOF-only key: default None, and then absent from :func:`to_dict`."""
+    return field(default=None, metadata={OMIT_NONE: True})
 
 
 def field_range(cls: type, name: str) -> NumberRange | None:
@@ -557,14 +572,21 @@ class Task:
         Desired position x_d in the base frame, m.
     force : float
         Desired normal force f_dn along n, N. Must be >= 0.
+    orientation : (3,) float, optional
+        6-DOF arms only (``[robot] dof = 6``): the desired orientation φ_d, rad, as the rotation
+        vector of R_d R₀ᵀ (relative to ``workspace.reference_orientation`` R₀), inside
+        ``workspace.orientation_box`` (so |φ_d| < π). Default (0, 0, 0): the tool held at R₀.
     """
 
     position: Vec3 = (0.4, 0.0, 0.2)
     force: float = _within(0.0, why="a frictionless unilateral plane can only be pushed", default=10.0)
+    orientation: Vec3 | None = _six_dof_field()
 
     def __post_init__(self) -> None:
         _set(self, "position", _vec3("task.position", self.position))
         _set(self, "force", _checked(self, "task", "force", unit="N"))
+        if self.orientation is not None:
+            _set(self, "orientation", _vec3("task.orientation", self.orientation))
 
 
 # --------------------------------------------------------------------------- limits
@@ -832,6 +854,18 @@ class Workspace:
         120 s); the certificate then holds for the arm over the box, and the error ball
         ‖x − x∞‖ ≤ e_max around the task's equilibrium is checked to lie inside it.
         A proof that cannot close within its budget is an error, never a sampled fallback.
+        A 6-DOF problem takes ``"sampled"`` only (proven 6-DOF bounds are not offered yet).
+    reference_orientation : (3,) float, optional
+        6-DOF arms only (``[robot] dof = 6``): R₀, the nominal tool orientation in the base
+        frame as a rotation vector, rad (tool pointing down: [3.141592653589793, 0, 0]). Any
+        finite vector; the |φ| < π rule applies to φ and φ_d, never to R₀. Default (0, 0, 0).
+    orientation_box : list of three [min, max], optional
+        6-DOF arms only: the box of the components of φ (R = exp([φ]×) R₀), rad, over which
+        B is bounded; every φ of it must have |φ| < π − 0.001. Default [[0, 0], [0, 0], [0, 0]].
+    length_scale : float, optional
+        6-DOF arms only: L > 0, m, of the orientation coordinates L·φ in x = (p, L·φ); λ_m,
+        λ_M, Φ and the verdict depend on it. Default 0.1. In the coordinates x = (p, L·φ),
+        e_max is the radius of the 6-D error ball, m.
     """
 
     lower: Vec3 = (0.3, -0.15, 0.05)
@@ -839,6 +873,9 @@ class Workspace:
     e_max: float = _within(0.0, exclusive=True, default=0.05)
     branch: str = WORST_BRANCH
     method: str = "sampled"
+    reference_orientation: Vec3 | None = _six_dof_field()
+    orientation_box: Box3 | None = _six_dof_field()
+    length_scale: float | None = _within(0.0, exclusive=True, default=None, omit_if_none=True)
 
     def __post_init__(self) -> None:
         lo = _vec3("workspace.lower", self.lower)
@@ -860,6 +897,36 @@ class Workspace:
                 f"unknown bounds method {shown(method)}; use {' or '.join(repr(m) for m in BOUNDS_METHODS)} "
                 "(sampled: a fast estimate; proven: rigorous bounds, slower).",
             )
+        if self.reference_orientation is not None:
+            _set(self, "reference_orientation",
+                 _vec3("workspace.reference_orientation", self.reference_orientation))
+        if self.orientation_box is not None:
+            _set(self, "orientation_box", _box3("workspace.orientation_box", self.orientation_box))
+        if self.length_scale is not None:
+            _set(self, "length_scale", _checked(self, "workspace", "length_scale", unit="m"))
+        if self.six_dof_keys:
+            self.pose_box()  # |φ| < π over the orientation box, named workspace.orientation_box
+
+    @property
+    def six_dof_keys(self) -> tuple[str, ...]:
+        """The 6-DOF keys this workspace sets (``reference_orientation``, ...), in field order."""
+        return tuple(k for k in _SIX_DOF_WORKSPACE_KEYS if getattr(self, k) is not None)
+
+    def pose_box(self) -> PoseBox:
+        """The pose box of a 6-DOF problem: this position box × the orientation box around R₀.
+
+        Keys not set take their defaults: R₀ = (0, 0, 0), the orientation box {0}³, L = 0.1 m.
+
+        Returns
+        -------
+        PoseBox
+        """
+        box = self.orientation_box or ((0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
+        coords = OperationalCoordinates(
+            self.reference_orientation or (0.0, 0.0, 0.0),
+            DEFAULT_LENGTH_SCALE if self.length_scale is None else self.length_scale,
+        )
+        return PoseBox(self, tuple(b[0] for b in box), tuple(b[1] for b in box), coords)  # type: ignore[arg-type]
 
     def ball_overshoot(self, centre: Sequence[float], radius: float | None = None) -> float:
         """How far the ball ``‖x − centre‖ ≤ radius`` (default ``e_max``) reaches out of the box, m.
@@ -878,9 +945,36 @@ class Workspace:
         -------
         float
         """
-        r = self.e_max if radius is None else float(radius)
-        return max(max(lo - (c - r), (c + r) - hi)
-                   for lo, c, hi in zip(self.lower, centre, self.upper, strict=True))
+        return _box_overshoot(self.lower, self.upper, centre, self.e_max if radius is None else float(radius))
+
+
+#: The 6-DOF keys of [workspace], in field order.
+_SIX_DOF_WORKSPACE_KEYS = ("reference_orientation", "orientation_box", "length_scale")
+
+
+def _box_overshoot(lower: Sequence[float], upper: Sequence[float], centre: Sequence[float], r: float) -> float:
+    """How far the ball ``‖x − centre‖ ≤ r`` reaches out of the box ``[lower, upper]`` (any dimension), m.
+
+    The ball's extent along axis i is ``centre_i ± r``; ``<= 0``: inside, by the distance to
+    the nearest face."""
+    return max(max(lo - (c - r), (c + r) - hi) for lo, c, hi in zip(lower, centre, upper, strict=True))
+
+
+def _box3(field_name: str, value: Any) -> Box3:
+    """Three ``[min, max]`` intervals, each finite with min <= max."""
+    rows = _sequence(field_name, value, "a list of three [min, max] pairs")
+    if len(rows) != 3:
+        raise SpecError(field_name, f"expected {Kind.BOX3.value}, got {got(value)}.")
+    out = []
+    for i, row in enumerate(rows):
+        pair = _sequence(field_name, row, "a list of three [min, max] pairs")
+        if len(pair) != 2:
+            raise SpecError(field_name, f"interval {i + 1} must be [min, max], got {got(row)}.")
+        lo, hi = _finite(field_name, pair[0]), _finite(field_name, pair[1])
+        if lo > hi:
+            raise SpecError(field_name, f"inverted interval of φ_{i + 1}: min {lo!r} > max {hi!r}; swap them.")
+        out.append((lo, hi))
+    return tuple(out)  # type: ignore[return-value]
 
 
 #: Default characteristic length L of the orientation coordinates L·φ, m.
@@ -972,6 +1066,34 @@ class PoseBox:
         """Upper corner of the box in x = (p, L·φ), m."""
         L = self.coordinates.length_scale
         return (*self.workspace.upper, *(L * v for v in self.orientation_upper))
+
+    def x_of(self, position: Sequence[float], orientation: Sequence[float]) -> tuple[float, ...]:
+        """``x = (p, L·φ)`` of a position p (m) and an orientation φ (rad), m."""
+        L = self.coordinates.length_scale
+        return (*(float(v) for v in position), *(L * float(v) for v in orientation))
+
+    def ball_overshoot(self, centre: Sequence[float], radius: float | None = None) -> float:
+        """How far the 6-D ball ``‖x − centre‖ ≤ radius`` (default ``workspace.e_max``) in
+        x = (p, L·φ) reaches out of the pose box, m (``<= 0``: inside).
+
+        Parameters
+        ----------
+        centre : (6,) sequence of float
+            The ball's centre in x = (p, L·φ), m (:meth:`x_of`).
+        radius : float, optional
+            Its radius, m.
+
+        Returns
+        -------
+        float
+        """
+        r = self.workspace.e_max if radius is None else float(radius)
+        return _box_overshoot(self.lower, self.upper, centre, r)
+
+    def contains_orientation(self, phi: Sequence[float]) -> bool:
+        """Whether φ (rad) lies in the orientation box."""
+        return all(lo <= float(v) <= hi for lo, v, hi in zip(self.orientation_lower, phi, self.orientation_upper,
+                                                             strict=True))
 
 
 @dataclass(frozen=True)
@@ -1223,15 +1345,10 @@ class Problem:
             )
         if self.robot is not None and self.workspace is None and self.bounds is None:
             raise SpecError("workspace", "a [robot] problem needs a [workspace] box over which to bound B(x).")
-        if self.robot is not None and self.robot.dof != 3:
-            # The 6-DOF model exists (lyapforce.plant.operational) and is bounded by the bounds
-            # command; a problem file's pose box, orientation and analysis do not yet.
-            raise SpecError(
-                "robot.dof",
-                f"dof = {self.robot.dof} (position and orientation) is not yet analysed from a problem "
-                "file; use dof = 3 here, and bound the 6-joint arm with `lyapforce bounds --robot "
-                f"{self.robot.name} --dof 6 ...`.",
-            )
+        if self.six_dof:
+            self._check_six_dof()
+        else:
+            self._refuse_six_dof_keys()
         self.sensor.check_period(self.simulation.sample_period)
         mf = self.design.max_force
         if mf is not None and mf <= self.task.force:
@@ -1240,6 +1357,94 @@ class Problem:
                 f"{mf:g} N is not above the desired force task.force = {self.task.force:g} N; "
                 "the steady state (13) alone reaches f_d.",
             )
+
+
+    @property
+    def six_dof(self) -> bool:
+        """Whether the problem is a 6-joint arm in position and orientation (``[robot] dof = 6``)."""
+        return self.robot is not None and self.robot.dof == 6
+
+    def pose_box(self) -> PoseBox:
+        """The pose box of a 6-DOF problem (:meth:`Workspace.pose_box`).
+
+        Raises
+        ------
+        SpecError
+            For a 3-DOF problem.
+        """
+        if not self.six_dof or self.workspace is None:
+            raise SpecError("robot.dof", "a pose box belongs to a 6-DOF problem ([robot] dof = 6 with a [workspace]).")
+        return self.workspace.pose_box()
+
+    def _refuse_six_dof_keys(self) -> None:
+        """A 3-DOF problem (or raw bounds) setting a 6-DOF key is refused, naming the key."""
+        keys = [f"workspace.{k}" for k in (self.workspace.six_dof_keys if self.workspace is not None else ())]
+        if self.task.orientation is not None:
+            keys.append("task.orientation")
+        if keys:
+            dof = self.robot.dof if self.robot is not None else None
+            raise SpecError(
+                keys[0],
+                "applies to a 6-joint arm in position and orientation only ([robot] dof = 6); this problem "
+                + ("has no [robot]" if dof is None else f"has dof = {dof}")
+                + f". Remove {', '.join(keys)}, or set dof = 6 for a built-in arm that offers it.",
+            )
+
+    def _check_six_dof(self) -> None:
+        """A 6-DOF problem: its pose box and φ_d, and what is not analysed in 6-D yet (refused).
+
+        The keys not set take their defaults here (R₀ = 0, orientation box {0}³, L = 0.1 m,
+        φ_d = 0), so that the problem's document states every number the analysis uses.
+        """
+        from dataclasses import replace
+
+        if self.bounds is not None:
+            raise SpecError(
+                "bounds",
+                "a 6-DOF problem ([robot] dof = 6) takes its bounds of the 6×6 B from the pose box "
+                "([workspace] with reference_orientation, orientation_box, length_scale); remove [bounds].",
+            )
+        ws = self.workspace
+        assert ws is not None  # checked above: a [robot] problem without [bounds] has a [workspace]
+        if ws.method != "sampled":
+            raise SpecError(
+                "workspace.method",
+                f"{ws.method!r} bounds are not offered for a 6-DOF problem yet; use method = \"sampled\" "
+                "(a sampled estimate of λ_m, λ_M, Φ of the 6×6 B over the pose box).",
+            )
+        ws = replace(
+            ws,
+            reference_orientation=ws.reference_orientation or (0.0, 0.0, 0.0),
+            orientation_box=ws.orientation_box or ((0.0, 0.0), (0.0, 0.0), (0.0, 0.0)),
+            length_scale=DEFAULT_LENGTH_SCALE if ws.length_scale is None else ws.length_scale,
+        )
+        _set(self, "workspace", ws)
+        task = self.task if self.task.orientation is not None else replace(self.task, orientation=(0.0, 0.0, 0.0))
+        _set(self, "task", task)
+        box = ws.pose_box()
+        phi_d = task.orientation
+        assert phi_d is not None
+        if not box.contains_orientation(phi_d):
+            raise SpecError(
+                "task.orientation",
+                f"φ_d = ({', '.join(f'{v:g}' for v in phi_d)}) rad lies outside workspace.orientation_box "
+                f"{[list(b) for b in ws.orientation_box]} rad (φ_d is relative to R₀); widen the box to hold "
+                "φ_d, or change task.orientation.",
+            )
+        if self.simulation.sample_period != 0.0:
+            raise SpecError(
+                "simulation.sample_period",
+                f"T = {self.simulation.sample_period:g} s: the sampled-data (digital-loop) check is derived "
+                "for the 3-coordinate model and is not offered for a 6-DOF problem yet; set "
+                "sample_period = 0 (continuous time: the theorem's setting).",
+            )
+        for key in ("max_force", "approach_speed"):
+            if getattr(self.design, key, None) is not None:
+                raise SpecError(
+                    f"design.{key}",
+                    "the approach-envelope requirement is analysed for the 3-coordinate model only and is "
+                    "not offered for a 6-DOF problem yet; remove it.",
+                )
 
 
 # --------------------------------------------------------------------------- problem files
@@ -1253,6 +1458,7 @@ class Kind(enum.Enum):
     NAMES = 'a list of names, e.g. ["j1", "j2"]'
     NUMBERS = "a list of numbers, e.g. [0.0, 1.57]"
     RANGE = "{min = ..., max = ...} or [min, max]"
+    BOX3 = "a list of three [min, max] pairs, e.g. [[-0.1, 0.1], [-0.1, 0.1], [0.0, 0.0]]"
 
 
 # Field types follow from each dataclass's own annotations, so a new field cannot be added
@@ -1264,6 +1470,8 @@ _KIND_OF_ANNOTATION = {
     "str": Kind.TEXT,
     "str | None": Kind.TEXT,
     "Vec3": Kind.VEC3,
+    "Vec3 | None": Kind.VEC3,
+    "Box3 | None": Kind.BOX3,
     "tuple[str, ...]": Kind.NAMES,
     "tuple[float, ...]": Kind.NUMBERS,
     "Range": Kind.RANGE,
@@ -1413,6 +1621,8 @@ def _check_kind(where: str, kind: Kind, value: Any) -> Any:
         return list(_names(where, value))
     if kind is Kind.NUMBERS:
         return list(_numbers(where, value))
+    if kind is Kind.BOX3:
+        return [list(b) for b in _box3(where, value)]
     raise AssertionError(kind)  # pragma: no cover
 
 
@@ -1609,6 +1819,9 @@ def problem_json_schema() -> dict[str, Any]:
             return {"type": "array", "items": {"type": "string", "minLength": 1}}
         if kind is Kind.NUMBERS:
             return {"type": "array", "items": dict(number)}
+        if kind is Kind.BOX3:
+            pair = {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}
+            return {"type": "array", "items": pair, "minItems": 3, "maxItems": 3}
         lo, hi = ranged(dict(number), field_range(Range, "lo")), ranged(dict(number), field_range(Range, "hi"))
         return {
             "oneOf": [
@@ -1687,12 +1900,25 @@ def to_dict(obj: Any) -> Any:
     Parameters
     ----------
     obj : dataclass instance, mapping, sequence or scalar
-        Dataclasses go through :func:`dataclasses.asdict`; tuples and arrays become lists,
+        Dataclasses become dicts (fields marked :data:`OMIT_NONE` left out while None); tuples and arrays become lists,
         numpy scalars become Python scalars, non-finite floats become ``None``.
     """
-    if hasattr(obj, "__dataclass_fields__"):
-        return _jsonable(asdict(obj))
-    return _jsonable(obj)
+    return _jsonable(_asdict(obj))
+
+
+def _asdict(value: Any) -> Any:
+    """:func:`dataclasses.asdict` leaving out the fields marked :data:`OMIT_NONE` while None.
+
+    So a 3-DOF problem's document (and report.json and the cache keys built from it) holds
+    exactly the keys it held before the 6-DOF keys existed."""
+    if hasattr(value, "__dataclass_fields__") and not isinstance(value, type):
+        return {f.name: _asdict(getattr(value, f.name)) for f in fields(value)
+                if not (f.metadata.get(OMIT_NONE) and getattr(value, f.name) is None)}
+    if isinstance(value, Mapping):
+        return {k: _asdict(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_asdict(v) for v in value]
+    return value
 
 
 def _jsonable(value: Any) -> Any:

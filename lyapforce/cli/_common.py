@@ -745,7 +745,18 @@ def design_json(run: Any) -> dict[str, Any]:
         "scope": theorem_scope(run.bounds.kind, certified=run.certified).document(),
         "sample_period_status": str(run.sample_period),
         "sampled": None if run.sampled is None else to_dict(run.sampled),
+        **_six_dof_json(run.bounds, run.gains.kp),
     }
+
+
+def _six_dof_json(pb: Any, kp: float | None) -> dict[str, Any]:
+    """``{"six_dof": …}`` for a 6-DOF design (coordinates, L, R₀, k_P·L² in N·m/rad), else ``{}``."""
+    coords = getattr(pb.result, "coordinates", None) if pb is not None else None
+    if coords is None:
+        return {}
+    from lyapforce.plant.bounds import six_dof_document
+
+    return {"six_dof": six_dof_document(coords, kp)}
 
 
 def bounds_json(pb: Any) -> dict[str, Any]:
@@ -775,8 +786,11 @@ def bounds_json(pb: Any) -> dict[str, Any]:
         ats = {k: None if res is None else getattr(res, f"{k}_at") for k in keys}
         where = {k: None if at is None else at.branch for k, at in ats.items()}
         names = [] if res is None else [b.name for b in res.branches]
-    return {**to_dict(pb.plant), "kind": str(pb.kind), "proven": pb.kind.proved,
-            "extreme_branches": where, "branches": names}
+    out = {**to_dict(pb.plant), "kind": str(pb.kind), "proven": pb.kind.proved,
+           "extreme_branches": where, "branches": names}
+    if res is not None and getattr(res, "coordinates", None) is not None:  # 6-DOF: x = (p, L·φ), L, R₀
+        out["coordinates"] = res.coordinates
+    return out
 
 
 def gains_text(gains: Gains) -> str:
@@ -882,7 +896,7 @@ def bounds_text(bounds: PlantBounds) -> str:
     return text if bounds.lambda_min is None else f"{text}, λ_m = {num(bounds.lambda_min, 'kg')}"
 
 
-def coverage_text(result: Any) -> str | None:
+def coverage_text(result: Any, kp: float | None = None) -> str | None:
     """Which arm, box and IK branches a robot's bounds (and so the verdict) cover, in one line.
 
     Parameters
@@ -894,7 +908,10 @@ def coverage_text(result: Any) -> str | None:
     -------
     str or None
         ``"ur5 over the box x ∈ [0.3, 0.5], … m, ‖e‖ ≤ 0.05 m, IK branches left_up, … (worst
-        case; λ_M on right_down)"``; None for bounds given in the problem file (no arm).
+        case; λ_M on right_down)"``; None for bounds given in the problem file (no arm). A
+        6-DOF result adds its orientation box and the line of
+        :func:`lyapforce.plant.bounds.six_dof_text` (with the rotational stiffness when ``kp``,
+        N/m, is given).
     """
     ws = getattr(result, "workspace", None)
     if ws is None or result.kind is BoundsKind.GIVEN:
@@ -906,6 +923,11 @@ def coverage_text(result: Any) -> str | None:
         text += f" (worst case; λ_M on {result.lambda_max_at.branch})"
     if result.unreachable_branches:
         text += f"; {', '.join(result.unreachable_branches)} left out (do not reach the whole box)"
+    coords = getattr(result, "coordinates", None)
+    if coords is not None:
+        from lyapforce.plant.bounds import six_dof_text
+
+        text += f"; {six_dof_text(coords, kp)}"
     return text
 
 

@@ -258,6 +258,7 @@ def bounds_command(
             lock_values=base.lock_values if lock_values is None and lock is None
             else parse_floats("--lock-values", lock_values),
             payload=base.payload if payload is None else payload,
+            dof=base.dof,
         )
     else:
         name = (robot or (default.robot.name if default.robot else "ur5")).lower()
@@ -295,6 +296,15 @@ def bounds_command(
     if dof is not None and dof not in (3, 6):
         fail(f"--dof: {dof} active joints is not offered; use 3 (position) or 6 (position and orientation).")
     if (dof or spec.dof) == 6:
+        if dws.six_dof_keys:  # a 6-DOF problem's own pose box, the flags given put in its place
+            fmt = ",".join
+            six = {
+                "--reference-orientation": reference_orientation
+                or fmt(repr(v) for v in dws.reference_orientation),  # type: ignore[union-attr]
+                "--orientation-box": orientation_box
+                or fmt(f"{a!r}:{b!r}" for a, b in dws.orientation_box),  # type: ignore[union-attr]
+                "--length-scale": dws.length_scale if length_scale is None else length_scale,
+            }
         _bounds6(spec, dof, ws, six, samples, seed, no_refine, safety_factor, proof, as_json, quiet)
         return
     given6 = [k for k, v in six.items() if v is not None]

@@ -295,6 +295,10 @@ def check_command(
         else:
             doc["bounds"].update(proven=kind.proved, branches=[], extreme_branches=dict.fromkeys(
                 ("lambda_min", "lambda_max", "phi", "sigma_min_J")))
+        if pb is not None and pb.result.coordinates is not None:  # 6-DOF: coordinates, k_P·L² N·m/rad
+            from lyapforce.plant.bounds import six_dof_document
+
+            doc["six_dof"] = six_dof_document(pb.result.coordinates, gains.kp)
         doc["linearized"] = None if lin is None else linearized_json(lin)
         doc["scope"] = theorem_scope(kind, certified=res.certified).document()
         doc["robustness_rho"] = robustness_rho(res)
@@ -308,7 +312,7 @@ def check_command(
             from lyapforce.cli.tune import problem_region
 
             region = problem_region(prob, gains, bounds)
-        covers = None if pb is None else coverage_text(pb.result)
+        covers = None if pb is None else coverage_text(pb.result, gains.kp)
         typer.echo(render_headline(res, lin, stiffness, kind=kind, problem=problem, region=region, covers=covers))
         typer.echo("")
         typer.echo(render_check(res, per_unit_stiffness=stiffness is None))

@@ -208,9 +208,19 @@ def _ball_outside_note(problem: Problem) -> str:
     """
     ws = problem.workspace
     assert ws is not None
-    worst = max(ws.ball_overshoot(x) for x in _equilibria(problem))
+    if problem.six_dof:  # [six-dof] hook: the 6-D ball in x = (p, L·φ) around (x∞, L·φ_d)
+        box, phi_d = problem.pose_box(), problem.task.orientation
+        assert phi_d is not None
+        worst = max(box.ball_overshoot(box.x_of(x, phi_d)) for x in _equilibria(problem))
+    else:
+        worst = max(ws.ball_overshoot(x) for x in _equilibria(problem))
     if worst <= 0.0:
         return ""
+    if problem.six_dof:
+        return (f"the 6-D error ball ‖x − x∞‖ ≤ e_max = {ws.e_max:g} m in x = (p, L·φ) around the task's "
+                f"equilibrium (position x∞ of (12) for k_min to k_max, orientation at φ_d) leaves the pose box "
+                f"by up to {worst * 1e3:.3g} mm: the bounds do not cover the whole motion the theorem allows; "
+                "enlarge the position or orientation box, or lower workspace.e_max.")
     return (f"the error ball ‖x − x∞‖ ≤ e_max = {ws.e_max:g} m around the task's equilibrium "
             f"(k_min to k_max) leaves the workspace box by up to {worst * 1e3:.3g} mm: the bounds "
             "do not cover the whole motion the theorem allows; enlarge the box or lower "

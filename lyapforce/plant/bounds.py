@@ -38,6 +38,7 @@ import dataclasses
 import functools
 import itertools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
@@ -62,6 +63,8 @@ from lyapforce.status import BoundsKind
 __all__ = [
     "compute_pose_bounds",
     "coordinates_document",
+    "six_dof_text",
+    "six_dof_document",
     "Extremum",
     "BranchBounds",
     "BoundsResult",
@@ -710,6 +713,65 @@ def coordinates_document(arm: Arm6, box: PoseBox) -> dict[str, Any]:
     }
 
 
+def _vec_text(v: Any) -> str:
+    return "(" + ", ".join(f"{float(c):.6g}" for c in v) + ")"
+
+
+#: What a 6-DOF verdict rests on beside the bounds: the conditions are the paper's, proven again at m = 6.
+SIX_DOF_CONDITIONS = (
+    "conditions (41)–(43) as for m = 3: the proof rebuilt at m = 6 with n = (n_p, 0) (contact at the "
+    "tool frame's origin, no moment) gives the same blocks and conditions"
+)
+
+
+def six_dof_text(coordinates: Mapping[str, Any], kp: float | None = None) -> str:
+    """The line every 6-DOF output carries: ``"6-DOF: position and orientation, coordinates …"``.
+
+    Parameters
+    ----------
+    coordinates : mapping
+        :func:`coordinates_document` (``BoundsResult.coordinates``).
+    kp : float, optional
+        k_P, N/m: adds the rotational stiffness k_P·L², N·m/rad.
+
+    Returns
+    -------
+    str
+    """
+    c = coordinates
+    box = c["orientation_box"]
+    text = (f"6-DOF: position and orientation, coordinates x = (p, L·φ), R = exp([φ]×) R₀, "
+            f"L = {c['length_scale']:g} m, R₀ = rotation vector {_vec_text(c['reference_orientation'])} rad, "
+            f"φ ∈ {_vec_text(box['lower'])} .. {_vec_text(box['upper'])} rad")
+    if kp is not None:
+        text += (f"; rotational stiffness k_P·L² = {kp * c['length_scale'] ** 2:.6g} N·m/rad near φ = φ_d "
+                 "(translational k_P N/m)")
+    return f"{text}; {SIX_DOF_CONDITIONS}"
+
+
+def six_dof_document(coordinates: Mapping[str, Any], kp: float | None = None) -> dict[str, Any]:
+    """:func:`coordinates_document` with the rotational stiffness k_P·L² (N·m/rad) and the conditions' basis.
+
+    Parameters
+    ----------
+    coordinates : mapping
+        :func:`coordinates_document`.
+    kp : float, optional
+        k_P, N/m (None: no stiffness entry).
+
+    Returns
+    -------
+    dict
+    """
+    out = {**coordinates, "text": six_dof_text(coordinates, kp), "conditions": SIX_DOF_CONDITIONS}
+    if kp is not None:
+        out.update(rotational_stiffness=float(kp) * float(coordinates["length_scale"]) ** 2,
+                   rotational_stiffness_unit="N·m/rad",
+                   rotational_stiffness_note="k_P·L² near φ = φ_d; in general the moment is "
+                                             "k_P L J_l⁻ᵀ(φ)·L(φ_d − φ)")
+    return out
+
+
 def compute_pose_bounds(
     arm: Arm6,
     box: PoseBox,
@@ -783,7 +845,9 @@ def compute_pose_bounds(
     text = (f"p in {list(ws.lower)} .. {list(ws.upper)} m × φ in {list(box.orientation_lower)} .. "
             f"{list(box.orientation_upper)} rad")
     result = _search(arm, ws, lo, hi, samples, seed, refine, sf, show_progress, text)
-    notes = (*result.notes, "6-DOF: position and orientation; λ_m, λ_M, Φ in kg and σ_min(J_x) in m/rad "
+    proven_hint = '; or prove the bounds: workspace.method = "proven" (`lyapforce bounds --proof`)'
+    kept = tuple(n.replace(proven_hint, " (proven 6-DOF bounds are not offered yet)") for n in result.notes)
+    notes = (*kept, "6-DOF: position and orientation; λ_m, λ_M, Φ in kg and σ_min(J_x) in m/rad "
              f"depend on L = {box.coordinates.length_scale:g} m")
     return dataclasses.replace(result, coordinates=coordinates_document(arm, box), notes=notes)
 
@@ -958,7 +1022,8 @@ def plant_bounds_for(problem: Problem, *, show_progress: bool | None = None) -> 
     problem : Problem
         With ``bounds`` given, they are wrapped as they are (``kind = "given"``). Otherwise
         the robot of ``problem.robot`` (with its payload) is loaded and bounded over
-        ``problem.workspace`` by :func:`compute_bounds` with default settings (once per
+        ``problem.workspace`` by :func:`compute_bounds` (a 6-DOF problem, ``dof = 6``: the
+        6-joint arm over its pose box by :func:`compute_pose_bounds`) with default settings (once per
         robot spec and box in a process: the result is deterministic and frozen, and is
         reused by later calls and by :func:`simulation_branch`).
     show_progress : bool, optional
@@ -995,6 +1060,13 @@ _ROBOT_BOUNDS: dict[tuple[RobotSpec, Workspace], BoundsResult] = {}
 def _robot_bounds(spec: RobotSpec, workspace: Workspace, show_progress: bool | None) -> BoundsResult:
     key = (spec, workspace)
     hit = _ROBOT_BOUNDS.get(key)
+    if hit is None and spec.dof == 6:
+        # A 6-DOF problem: the 6×6 B of x = (p, L·φ) over the pose box of its [workspace]
+        # (Problem has filled R₀, the orientation box and L).
+        from lyapforce.plant.operational import load_arm6
+
+        box = workspace.pose_box()
+        hit = compute_pose_bounds(load_arm6(spec, box.coordinates), box, show_progress=show_progress)
     if hit is None:
         hit = compute_bounds(load_robot(spec), workspace, show_progress=show_progress)
         if len(_ROBOT_BOUNDS) >= _CACHE_SIZE:

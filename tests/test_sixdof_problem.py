@@ -1,0 +1,270 @@
+"""6-DOF problem files (issue 21): the keys, their validation, and bounds / check / tune on them.
+
+A 3-DOF problem's document (and so report.json and the cache keys built from it) must not
+change with the 6-DOF keys; a 6-DOF problem takes its bounds of the 6×6 B from its pose box
+(:func:`lyapforce.plant.bounds.compute_pose_bounds`) and every output states the coordinates.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from lyapforce.cli import app
+from lyapforce.errors import SpecError
+from lyapforce.runtime import cache as _cache
+from lyapforce.spec import (
+    DEFAULT_LENGTH_SCALE,
+    OperationalCoordinates,
+    PoseBox,
+    Workspace,
+    _jsonable,
+    default_problem,
+    load_problem,
+    problem_from_dict,
+    to_dict,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "ur5_6dof.toml"
+SIX_WS = ("reference_orientation", "orientation_box", "length_scale")
+runner = CliRunner()
+
+
+def _six(**over: dict) -> dict:
+    """A 6-DOF problem document (the example's), with tables updated by ``over``."""
+    import tomllib
+
+    doc = tomllib.loads(EXAMPLE.read_text(encoding="utf-8"))
+    for table, values in over.items():
+        doc.setdefault(table, {}).update(values)
+    return doc
+
+
+# ------------------------------------------------------------------ 3-DOF unchanged
+def test_three_dof_document_is_the_one_without_the_six_dof_keys() -> None:
+    p = default_problem()
+    doc = to_dict(p)
+    assert set(doc["workspace"]) == {"lower", "upper", "e_max", "branch", "method"}
+    assert set(doc["task"]) == {"position", "force"}
+    # dataclasses.asdict differs from to_dict exactly by the six-dof keys, all None here
+    full = dataclasses.asdict(p)
+    for k in SIX_WS:
+        assert full["workspace"].pop(k) is None
+    assert full["task"].pop("orientation") is None
+    assert _jsonable(full) == doc
+
+
+def test_three_dof_cache_key_unchanged() -> None:
+    ws = Workspace((0.3, -0.1, 0.09), (0.5, 0.1, 0.2), 0.05, "worst", "sampled")
+    literal = {"lower": [0.3, -0.1, 0.09], "upper": [0.5, 0.1, 0.2], "e_max": 0.05, "branch": "worst",
+               "method": "sampled"}
+    assert _cache.cache_key({"workspace": to_dict(ws)}) == _cache.cache_key({"workspace": literal})
+    # and a 6-DOF workspace gets a different key (its pose box is part of what is bounded)
+    ws6 = dataclasses.replace(ws, orientation_box=((-0.1, 0.1), (0.0, 0.0), (0.0, 0.0)))
+    assert _cache.cache_key({"workspace": to_dict(ws6)}) != _cache.cache_key({"workspace": literal})
+
+
+# ------------------------------------------------------------------ 6-DOF keys
+def test_six_dof_example_loads_with_its_pose_box() -> None:
+    p = load_problem(EXAMPLE)
+    assert p.six_dof and p.robot is not None and p.robot.dof == 6
+    box = p.pose_box()
+    assert box.coordinates == OperationalCoordinates((math.pi, 0.0, 0.0), 0.1)
+    assert box.orientation_lower == (-0.15, -0.15, -0.15) and box.orientation_upper == (0.15, 0.15, 0.15)
+    assert p.task.orientation == (0.0, 0.0, 0.0)
+    doc = to_dict(p)
+    assert doc["workspace"]["orientation_box"] == [[-0.15, 0.15]] * 3
+    assert doc["task"]["orientation"] == [0.0, 0.0, 0.0]
+
+
+def test_six_dof_defaults_are_filled_and_stated() -> None:
+    doc = _six()
+    for k in SIX_WS:
+        del doc["workspace"][k]
+    del doc["task"]["orientation"]
+    p = problem_from_dict(doc)
+    ws = p.workspace
+    assert ws is not None
+    assert ws.reference_orientation == (0.0, 0.0, 0.0)
+    assert ws.orientation_box == ((0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
+    assert ws.length_scale == DEFAULT_LENGTH_SCALE
+    assert p.task.orientation == (0.0, 0.0, 0.0)
+    assert set(to_dict(p)["workspace"]) >= set(SIX_WS)
+
+
+@pytest.mark.parametrize(("over", "field", "words"), [
+    ({"workspace": {"orientation_box": [[-2.5, 2.5], [-2.0, 2.0], [0.0, 0.0]]}}, "workspace.orientation_box", "|φ|"),
+    ({"workspace": {"orientation_box": [[-1.0, 1.0], [0.0, 0.0]]}}, "workspace.orientation_box", "three"),
+    ({"workspace": {"orientation_box": [[0.1, -0.1], [0.0, 0.0], [0.0, 0.0]]}}, "workspace.orientation_box", "swap"),
+    ({"workspace": {"length_scale": 0.0}}, "workspace.length_scale", ">"),
+    ({"workspace": {"length_scale": -0.1}}, "workspace.length_scale", ">"),
+    ({"workspace": {"reference_orientation": [math.pi, 0.0]}}, "workspace.reference_orientation", "three"),
+    ({"task": {"orientation": [0.2, 0.0, 0.0]}}, "task.orientation", "outside"),
+    ({"simulation": {"sample_period": 0.001}}, "simulation.sample_period", "sample_period = 0"),
+    ({"workspace": {"method": "proven"}}, "workspace.method", "sampled"),
+    ({"design": {"max_force": 20.0}}, "design.max_force", "6-DOF"),
+])
+def test_six_dof_bad_input_names_the_field(over: dict, field: str, words: str) -> None:
+    with pytest.raises(SpecError) as info:
+        problem_from_dict(_six(**over))
+    assert info.value.field == field
+    assert words in info.value.message
+
+
+def test_orientation_box_limit_on_both_sides_of_pi() -> None:
+    # |φ| < π − 1e-3 at the box's farthest corner: just inside is accepted, just beyond refused
+    inside = math.pi - 2e-3
+    outside = math.pi - 0.5e-3
+    ok = problem_from_dict(_six(workspace={"orientation_box": [[0.0, inside], [0.0, 0.0], [0.0, 0.0]]}))
+    assert ok.pose_box().orientation_upper[0] == inside
+    with pytest.raises(SpecError) as info:
+        problem_from_dict(_six(workspace={"orientation_box": [[0.0, outside], [0.0, 0.0], [0.0, 0.0]]}))
+    assert info.value.field == "workspace.orientation_box"
+    # R₀ itself may be anything (the rule is for φ and φ_d)
+    far = problem_from_dict(_six(workspace={"reference_orientation": [3.0, 2.0, 1.0]}))
+    assert far.pose_box().coordinates.reference_orientation == (3.0, 2.0, 1.0)
+
+
+@pytest.mark.parametrize("over", [
+    {"workspace": {"orientation_box": [[-0.1, 0.1], [0.0, 0.0], [0.0, 0.0]]}},
+    {"workspace": {"length_scale": 0.2}},
+    {"workspace": {"reference_orientation": [math.pi, 0.0, 0.0]}},
+    {"task": {"orientation": [0.0, 0.0, 0.0]}},
+])
+def test_six_dof_keys_refused_on_a_three_dof_problem(over: dict) -> None:
+    import tomllib
+
+    doc = tomllib.loads((ROOT / "examples" / "default.toml").read_text(encoding="utf-8"))
+    for table, values in over.items():
+        doc[table].update(values)
+    with pytest.raises(SpecError) as info:
+        problem_from_dict(doc)
+    key = next(iter(next(iter(over.values()))))
+    assert info.value.field.endswith(key)
+    assert "dof = 6" in info.value.message
+
+
+def test_validate_cli_exit_codes(tmp_path: Path) -> None:
+    r = runner.invoke(app, ["validate", str(EXAMPLE)])
+    assert r.exit_code == 0, r.output
+    bad = tmp_path / "bad.toml"
+    bad.write_text(EXAMPLE.read_text(encoding="utf-8").replace("length_scale = 0.1", "length_scale = -1.0"),
+                   encoding="utf-8")
+    r = runner.invoke(app, ["validate", str(bad)])
+    assert r.exit_code == 2
+    assert "workspace.length_scale" in r.output
+    assert "Traceback" not in r.output
+
+
+# ------------------------------------------------------------------ the 6-D error ball
+def test_pose_box_ball_overshoot_against_its_definition() -> None:
+    ws = Workspace((0.3, -0.1, 0.1), (0.5, 0.1, 0.2), 0.01)
+    box = PoseBox(ws, (-0.1, -0.2, -0.3), (0.1, 0.2, 0.3), OperationalCoordinates((math.pi, 0, 0), 0.1))
+    # at the centre: the nearest face is φ_1's (half-width L·0.1 = 0.01 m), so the ball of
+    # radius 0.01 touches it: overshoot 0 to rounding; a smaller ball is inside by the gap
+    c = box.x_of((0.4, 0.0, 0.15), (0.0, 0.0, 0.0))
+    assert c[3:] == (0.0, 0.0, 0.0)
+    assert box.ball_overshoot(c) == pytest.approx(0.0, abs=1e-15)
+    assert box.ball_overshoot(c, 0.004) == pytest.approx(-0.006, abs=1e-15)
+    # an orientation offset moves it out along L·φ_1 only: both sides of the face
+    assert box.ball_overshoot(box.x_of((0.4, 0.0, 0.15), (0.05, 0.0, 0.0)), 0.004) == pytest.approx(-0.001, abs=1e-15)
+    assert box.ball_overshoot(box.x_of((0.4, 0.0, 0.15), (0.08, 0.0, 0.0)), 0.004) == pytest.approx(0.002, abs=1e-15)
+
+
+# ------------------------------------------------------------------ bounds / check / tune
+@pytest.fixture(scope="module")
+def example_bounds():  # noqa: ANN201
+    # compute_pose_bounds over the example's pose box, as plant_bounds_for runs it (and keeps it
+    # for the commands below, in this process)
+    from lyapforce.plant.bounds import plant_bounds_for
+
+    return plant_bounds_for(load_problem(EXAMPLE), show_progress=False)
+
+
+def test_problem_bounds_are_the_pose_bounds(example_bounds) -> None:  # noqa: ANN001
+    from lyapforce.gains.workflow import problem_bounds
+    from lyapforce.plant.bounds import compute_pose_bounds
+    from lyapforce.plant.operational import load_arm6
+
+    p = load_problem(EXAMPLE)
+    assert p.robot is not None
+    box = p.pose_box()
+    direct = compute_pose_bounds(load_arm6(p.robot, box.coordinates), box, show_progress=False)
+    assert (direct.lambda_min, direct.lambda_max, direct.phi) == (
+        example_bounds.lambda_min, example_bounds.lambda_max, example_bounds.phi)
+    pb = problem_bounds(p, show_progress=False)
+    assert pb.result.coordinates == example_bounds.coordinates
+    assert (pb.plant.lambda_min, pb.plant.lambda_max, pb.plant.phi) == (
+        example_bounds.lambda_min, example_bounds.lambda_max, example_bounds.phi)
+    assert len(pb.result.branches) == 8
+    assert all(len(b.lambda_max_at.x) == 6 for b in pb.result.branches)
+    assert not any("workspace.method = \"proven\"" in n for n in pb.result.notes)
+
+
+def test_bounds_cli_on_the_problem_file(example_bounds) -> None:  # noqa: ANN001
+    r = runner.invoke(app, ["bounds", str(EXAMPLE), "--json"])
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.stdout)
+    for k in ("lambda_min", "lambda_max", "phi", "sigma_min_J", "branches", "coordinates"):
+        assert k in doc
+    assert doc["coordinates"]["length_scale"] == 0.1
+    assert doc["coordinates"]["reference_orientation"] == [math.pi, 0.0, 0.0]
+    assert doc["coordinates"]["orientation_box"]["lower"] == [-0.15] * 3
+    assert doc["lambda_max"] == pytest.approx(example_bounds.lambda_max, rel=1e-12)
+    # a flag replaces the problem's own value
+    r = runner.invoke(app, ["bounds", str(EXAMPLE), "--length-scale", "-1"])
+    assert r.exit_code == 2 and "--length-scale" in r.output
+
+
+def test_check_cli_states_the_coordinates_and_the_rotational_stiffness(example_bounds) -> None:  # noqa: ANN001
+    from lyapforce.analysis.conditions import check
+    from lyapforce.spec import Gains
+
+    gains = ["--kp", "5000", "--kd", "500", "--kf", "0", "--ki", "4"]
+    r = runner.invoke(app, ["check", str(EXAMPLE), *gains])
+    assert r.exit_code == 0, r.output
+    assert "6-DOF: position and orientation, coordinates x = (p, L·φ)" in r.output
+    assert "L = 0.1 m, R₀ = rotation vector (3.14159, 0, 0) rad" in r.output
+    assert "k_P·L² = 50 N·m/rad" in r.output  # 5000 N/m × (0.1 m)²
+    r = runner.invoke(app, ["check", str(EXAMPLE), *gains, "--json"])
+    doc = json.loads(r.stdout)
+    assert doc["six_dof"]["rotational_stiffness"] == pytest.approx(5000 * 0.1 ** 2, rel=1e-15)
+    assert doc["bounds"]["coordinates"]["length_scale"] == 0.1
+    # the verdict is that of the conditions (41)-(43) at the pose bounds (proven at m = 6
+    # by lyapforce.derivation.general), computed independently here
+    env = load_problem(EXAMPLE).environment
+    ref = check(Gains(5000, 500, 0, 4), example_bounds.to_plant_bounds(),
+                stiffness=(env.stiffness_min, env.stiffness_max))
+    assert doc["certified"] is bool(ref.certified) is True
+    # k_I beyond the window of (42) at the same bounds: not certified, exit 1
+    r = runner.invoke(app, ["check", str(EXAMPLE), "--kp", "5000", "--kd", "500", "--kf", "0", "--ki", "50"])
+    ref = check(Gains(5000, 500, 0, 50), example_bounds.to_plant_bounds(),
+                stiffness=(env.stiffness_min, env.stiffness_max))
+    assert r.exit_code == (0 if ref.certified else 1)
+
+
+def test_tune_cli_on_the_six_dof_problem(example_bounds) -> None:  # noqa: ANN001
+    from lyapforce.analysis.conditions import check
+    from lyapforce.spec import Gains
+
+    r = runner.invoke(app, ["tune", str(EXAMPLE), "--json"])
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.stdout)
+    assert doc["certified"] is True
+    g = doc["gains"]
+    assert doc["six_dof"]["rotational_stiffness"] == pytest.approx(g["kp"] * 0.1 ** 2, rel=1e-12)
+    assert doc["bounds"]["lambda_max"] == pytest.approx(example_bounds.lambda_max, rel=1e-12)
+    env = load_problem(EXAMPLE).environment
+    ref = check(Gains(g["kp"], g["kd"], g["kf"], g["ki"]), example_bounds.to_plant_bounds(),
+                stiffness=(env.stiffness_min, env.stiffness_max))
+    assert ref.certified
+    r = runner.invoke(app, ["tune", str(EXAMPLE)])
+    assert r.exit_code == 0, r.output
+    assert "6-DOF: position and orientation, coordinates x = (p, L·φ)" in r.output
+    assert "N·m/rad" in r.output
