@@ -69,6 +69,11 @@ def _doc_with(table: str, key: str, value: float, *, companions: bool = True) ->
         doc[t][k] = value
     if (table, key) == ("design", "max_force"):
         doc["task"]["force"] = 0.0  # max_force must exceed the desired force
+    if table == "workspace" and key in ("length_scale",):
+        # a 6-DOF key needs a 6-DOF problem: six joints, bounds from the pose box, continuous time
+        doc["robot"]["dof"] = 6
+        doc.pop("bounds")
+        doc["simulation"]["sample_period"] = 0.0
     return doc
 
 

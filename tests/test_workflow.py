@@ -24,7 +24,10 @@ from lyapforce.spec import Gains, Range, SimulationSpec, default_problem, load_p
 from lyapforce.status import BoundsKind, GainSource, SamplePeriodStatus, Verdict
 
 ROOT = Path(__file__).resolve().parents[1]
-EXAMPLES = sorted((ROOT / "examples").glob("*.toml"))
+#: The 6-DOF example is left out: campaign and report do not run 6-joint arms yet (they refuse
+#: it, tests/test_sixdof_problem.py); tune, check and simulate on it are tested there and in
+#: tests/test_sim_arm6.py.
+EXAMPLES = sorted(p for p in (ROOT / "examples").glob("*.toml") if p.stem != "ur5_6dof")
 POINT = ROOT / "examples" / "point_mass.toml"
 
 runner = CliRunner()

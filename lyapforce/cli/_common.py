@@ -931,6 +931,28 @@ def coverage_text(result: Any, kp: float | None = None) -> str | None:
     return text
 
 
+def six_dof_line(result: Any, kp: float | None = None) -> str:
+    """The "6-DOF: position and orientation, coordinates …" line of a 6-DOF result, else ``""``.
+
+    Parameters
+    ----------
+    result : BoundsResult
+        :attr:`lyapforce.gains.workflow.ProblemBounds.result`.
+    kp : float, optional
+        k_P, N/m (adds the rotational stiffness k_P·L², N·m/rad).
+
+    Returns
+    -------
+    str
+    """
+    coords = getattr(result, "coordinates", None)
+    if coords is None:
+        return ""
+    from lyapforce.plant.bounds import six_dof_text
+
+    return six_dof_text(coords, kp)
+
+
 def rho_window_text(interval: tuple[float, float] | None) -> str:
     """The ρ window of (41)–(43) as the command line prints it: ``(0.5, 12) 1/s`` or ``empty``.
 

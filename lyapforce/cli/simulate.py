@@ -310,6 +310,14 @@ def simulate_command(
     output_path(plot, "--plot", (".png", ".svg"))
     prob = controller_overrides(flags.load(problem), integral, integral_limit, contact_threshold,
                                 approach_speed_limit)
+    if prob.six_dof:  # [six-dof] hook: the whole 6-joint arm (lyapforce.simulation.arm6)
+        given = {"--controller": controller != "paper", "--scenario": scenario != "contact",
+                 "--integrator": integrator != "rk4", "--noise": noise is not None,
+                 "--cutoff-hz": cutoff_hz is not None, "--filter-order": filter_order is not None,
+                 "--delay-samples": delay_samples is not None, "--plot": plot is not None}
+        _simulate_six_dof(prob, flags, [k for k, v in given.items() if v], duration, sample_period,
+                          json_out, quiet)
+        return
     # The sensor flags override the problem's [sensor]; checked at the run's period before any
     # tuning.
     spec = sensor_overrides(prob, cutoff_hz, filter_order, delay_samples, noise, sample_period)
@@ -349,6 +357,60 @@ def simulate_command(
     print_summary(res.summary, choice)
     if plot is not None and not quiet:
         typer.echo(f"figure written to {plot}")
+
+
+def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], duration: float | None,
+                      sample_period: float | None, json_out: bool, quiet: bool) -> None:
+    """``simulate`` on a 6-DOF problem: the contact run of :func:`lyapforce.simulation.arm6.simulate_arm6`."""
+    from lyapforce.cli._common import fail, six_dof_line
+    from lyapforce.simulation.arm6 import simulate_arm6
+    from lyapforce.spec import positive_number
+
+    if refused:
+        fail(f"{', '.join(refused)}: not offered for a 6-DOF problem yet (the 6-joint simulation runs the "
+             "paper's law (16), the contact scenario, RK4, with no sensor model); drop "
+             f"{'it' if len(refused) == 1 else 'them'}.")
+    if duration is not None:
+        duration = positive_number("--duration", duration, unit="s")
+    T = 0.0 if sample_period is None else sample_period
+    if T < 0 or T != T:
+        fail(f"--sample-period: must be >= 0 s, got {sample_period!r}.")
+    choice = resolve_gains(prob, flags, show_progress=False if quiet else None)
+    if T > 0 and not quiet:
+        typer.echo(f"note: the gains were chosen and checked in continuous time; this run holds the law's "
+                   f"torque over T = {num(T)} s (zero-order hold, no sensor model).", err=True)
+    with stage("simulate: 6-DOF contact run, paper controller", quiet):
+        res = simulate_arm6(prob, choice.gains, duration=duration, sample_period=T, substeps=1)
+    line = six_dof_line(choice.bounds.result, choice.gains.kp)
+    if json_out:
+        out = {**design_json(choice), **res.to_dict(), "coordinates_text": line}
+        if choice.note:
+            out["note"] = choice.note
+        emit_json(out)
+        return
+    s = res.summary
+    typer.echo("\n".join([
+        f"contact scenario, paper controller (16), robot {s.robot} (six joints, branch {s.branch}), "
+        f"k = {num(s.stiffness)} N/m, T = {num(s.sample_period)} s (rk4, step {num(s.step)} s)",
+        line,
+        f"gains: {design_gains_text(choice)}; ρ = {num(choice.rho, '1/s')}",
+        rows_text([
+            ("predicted x∞ (12), orientation at φ_d", f"{_vec(s.x_inf)} m"),
+            ("final x = (p, L·φ)", f"{_vec(s.x_final)} m"),
+            ("f_d = f∞ (13)", f"{_vec(s.f_inf)} N"),
+            ("final f", f"{_vec(s.f_final)} N"),
+            ("distance to x∞", length_text(s.distance_to_equilibrium)),
+            ("orientation error ‖φ − φ_d‖", f"{s.orientation_error:.4g} rad"),
+            ("final force error", force_text(s.final_force_error)),
+            ("largest penetration", length_text(s.max_penetration)),
+            ("contact losses", num(s.contact_losses)),
+            ("diverged", "yes" if s.diverged else "no"),
+            ("simulated / wall time", f"{s.duration:.4g} s / {s.wall_time:.3g} s "
+                                      f"(real-time factor {s.real_time_factor:.3g})"),
+        ]),
+    ]))
+    if choice.note:
+        typer.echo(f"note: {choice.note}")
 
 
 def register(app: typer.Typer) -> None:

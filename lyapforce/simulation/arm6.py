@@ -1,0 +1,406 @@
+r"""Simulation of a whole 6-joint arm in contact under the law (16), in x = (p, L·φ) (issue 21).
+
+The arm is :class:`lyapforce.plant.operational.Arm6` (coordinates ``x = (p, L·φ)``, ``J_x =
+∂x/∂q``, ``g(x) = J_x⁻ᵀ g_Q``); the plane is the paper's frictionless elastic plane acting on
+position at the tool frame's origin (the TCP):
+
+.. math::
+
+    f = k\, n\, n^T (x - x_0) \ \text{while}\ n^T(x - x_0) > 0 \ (\text{else } 0),\qquad
+    n = (n_p, 0_3),
+
+so the contact exerts no moment and enters the joints as ``−J_xᵀ f = −J_vᵀ f_p``. The law (16)
+acts per component with scalar gains,
+
+.. math:: u = -k_D \dot x + k_P (x_d - x) + g(x) + f_d + k_F (f_d - f) + k_I \int_0^t (f_d - f)\,dt,
+
+and is not retyped here: its component form is the derivation's generated joint torque
+(:func:`lyapforce.derivation.results.control_laws`, written for m = 3), evaluated on the two
+triples of components (position, orientation) with ``J = I₃`` and ``g_Q = 0``, which gives
+``u − g`` of each triple; :mod:`lyapforce.export.lawgen` checks on the derivation that every row
+of (16) is row 0 in its own components, which is what makes this exact at m = 6. The joint
+torque is ``τ = J_xᵀ (u − g) + g_Q`` (3c)-(3d), and the dynamics are Pinocchio's ABA:
+``q̈ = aba(q, q̇, τ − J_xᵀ f)``. The set points are ``x_d = (task.position, L·φ_d)`` and ``f_d
+= f_dn n``.
+
+The equilibrium (12)-(13) in 6-D (proven at m = 6 by :mod:`lyapforce.derivation.general`,
+``12_orientation``: with ``n = (n_p, 0)`` the last three coordinates of x∞ are x_d's) is
+``x∞ = (x∞,p, L·φ_d)`` with ``x∞,p`` of (12) (:func:`lyapforce.analysis.closedloop.equilibrium`)
+and ``f∞ = f_d``.
+
+Integration: classic RK4 on ``(q, q̇, w)`` with ``w = ∫(f_d − f)``, at a fixed step (default
+1 ms) in continuous time; with a sample period T > 0 the joint torque of the law is held
+over each period (zero-order hold, no sensor model) and the plant is integrated with
+``substeps`` RK4 steps per period. A Python loop: no compiled core for 6 joints yet.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from lyapforce.analysis.closedloop import equilibrium
+from lyapforce.derivation.results import control_laws
+from lyapforce.errors import LyapforceError, SimulationError, SpecError
+from lyapforce.plant.operational import Arm6, load_arm6
+from lyapforce.spec import Gains, Problem
+
+__all__ = ["Arm6Summary", "Arm6Result", "simulate_arm6", "law16_operational", "equilibrium6",
+           "DEFAULT_STEP", "DEFAULT_TANGENTIAL_OFFSET", "DEFAULT_ORIENTATION_OFFSET"]
+
+#: RK4 step of a continuous-time run, s (1 kHz).
+DEFAULT_STEP = 1.0e-3
+#: Start of the contact run: this far from x_d along the plane, m (as the 3-coordinate simulation).
+DEFAULT_TANGENTIAL_OFFSET = 0.01
+#: Start of the contact run: φ − φ_d, rad (so that the run shows the orientation regulated to φ_d).
+DEFAULT_ORIENTATION_OFFSET = (0.03, -0.02, 0.02)
+#: Largest joint speed before a run is called diverged, rad/s.
+_QD_MAX = 1.0e3
+
+Array = np.ndarray
+
+
+def law16_operational(gains: Gains, x: Array, xdot: Array, x_d: Array, f_d: Array, f: Array,
+                      w: Array) -> Array:
+    """``u − g`` of the law (16) at m = 6, from the derivation's generated component form.
+
+    The generated joint torque of (16) (``J^T (u − g) + g_Q`` for m = 3) is evaluated on each
+    triple of components with ``J = I₃``, ``g_Q = 0``; (16) acts per component (scalar gains),
+    so the two triples are the 6-vector law.
+
+    Parameters
+    ----------
+    gains : Gains
+        k_P, k_D, k_F, k_I.
+    x, xdot, x_d, f_d, f, w : (6,) arrays
+        Coordinates (m), their rates (m/s), set point (m), force set point, force (N), force
+        integral ∫(f_d − f) (N·s).
+
+    Returns
+    -------
+    (6,) ndarray
+        ``u − g(x)``, N.
+    """
+    law = control_laws().paper
+    eye, zero = np.eye(3).tolist(), [0.0, 0.0, 0.0]
+    out = np.empty(6)
+    for s in (slice(0, 3), slice(3, 6)):
+        out[s] = law(gains.kp, gains.kd, gains.kf, gains.ki, x[s].tolist(), xdot[s].tolist(), x_d[s].tolist(),
+                     f_d[s].tolist(), f[s].tolist(), w[s].tolist(), eye, zero)
+    return out
+
+
+def equilibrium6(problem: Problem, k: float) -> tuple[Array, Array]:
+    """The 6-D equilibrium (12)-(13): ``x∞ = (x∞,p, L·φ_d)``, ``f∞ = (f_dn n_p, 0)``.
+
+    Parameters
+    ----------
+    problem : Problem
+        A 6-DOF problem (its plane, task and pose box).
+    k : float
+        Stiffness, N/m.
+
+    Returns
+    -------
+    x_inf : (6,) ndarray
+        m.
+    f_inf : (6,) ndarray
+        N.
+    """
+    env, task = problem.environment, problem.task
+    xp, fp = equilibrium(env.n, env.x0, k, np.array(task.position), task.force)
+    box = problem.pose_box()
+    phi_d = task.orientation or (0.0, 0.0, 0.0)
+    return np.array(box.x_of(xp, phi_d)), np.concatenate([np.asarray(fp, dtype=float), np.zeros(3)])
+
+
+@dataclass(frozen=True)
+class Arm6Summary:
+    """A 6-DOF contact run: the equilibrium it should reach, where it ended, how fast it ran.
+
+    Attributes
+    ----------
+    robot, branch : str
+        The arm and its IK branch at the start.
+    scenario, controller, integrator : str
+        ``"contact"``, ``"paper"`` (law (16)), ``"rk4"``.
+    stiffness : float
+        k, N/m.
+    sample_period : float
+        T, s (0: continuous time).
+    step : float
+        RK4 step, s.
+    duration : float
+        Simulated time, s.
+    x_inf, f_inf : list of float
+        The 6-D equilibrium (12)-(13): m and N.
+    x_final, f_final : list of float
+        The run's last coordinates (m) and contact force (N).
+    phi_d, phi_final : list of float
+        Desired and final orientation φ (rad, relative to R₀).
+    distance_to_equilibrium : float
+        ‖x_final − x∞‖ in x = (p, L·φ), m.
+    position_error : float
+        ‖p_final − x∞,p‖, m.
+    orientation_error : float
+        ‖φ_final − φ_d‖, rad.
+    final_force_error : float
+        ‖f_final − f_d‖, N.
+    max_penetration : float
+        Largest nᵀ(x − x0), m.
+    contact_losses : int
+        Times the contact opened after being made.
+    diverged : bool
+        Joint speeds beyond 1000 rad/s or a non-finite state.
+    wall_time : float
+        s.
+    real_time_factor : float
+        Simulated / wall time.
+    coordinates : dict
+        The convention, L, R₀ and the rotational stiffness k_P·L² (N·m/rad).
+    """
+
+    robot: str
+    branch: str
+    scenario: str
+    controller: str
+    integrator: str
+    stiffness: float
+    sample_period: float
+    step: float
+    duration: float
+    x_inf: list[float]
+    f_inf: list[float]
+    x_final: list[float]
+    f_final: list[float]
+    phi_d: list[float]
+    phi_final: list[float]
+    distance_to_equilibrium: float
+    position_error: float
+    orientation_error: float
+    final_force_error: float
+    max_penetration: float
+    contact_losses: int
+    diverged: bool
+    wall_time: float
+    real_time_factor: float
+    coordinates: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, eq=False)
+class Arm6Result:
+    """A 6-DOF run: its summary and trajectories (``t`` (N,), ``q`` (N, 6), ``x`` (N, 6), ``f`` (N, 6))."""
+
+    summary: Arm6Summary
+    t: Array
+    q: Array
+    x: Array
+    f: Array
+
+    def to_dict(self) -> dict[str, Any]:
+        """The summary as JSON-ready data (``lyapforce simulate --json``)."""
+        from lyapforce.spec import to_dict
+
+        return {"summary": to_dict(self.summary), "dof": 6}
+
+
+def simulate_arm6(
+    problem: Problem,
+    gains: Gains,
+    *,
+    arm: Arm6 | None = None,
+    branch: str | None = None,
+    duration: float | None = None,
+    step: float = DEFAULT_STEP,
+    sample_period: float = 0.0,
+    substeps: int = 1,
+    stiffness: float | None = None,
+    tangential_offset: float = DEFAULT_TANGENTIAL_OFFSET,
+    orientation_offset: tuple[float, float, float] = DEFAULT_ORIENTATION_OFFSET,
+    record_every: int = 10,
+) -> Arm6Result:
+    """Simulate a 6-DOF problem's arm in contact under the law (16) (module docstring).
+
+    The run starts at rest on the undeformed plane (zero force), ``tangential_offset`` m from
+    x_d along the plane, with φ = φ_d + ``orientation_offset``, on ``branch``.
+
+    Parameters
+    ----------
+    problem : Problem
+        A 6-DOF problem (``[robot] dof = 6``).
+    gains : Gains
+        k_P, k_D, k_F, k_I.
+    arm : Arm6, optional
+        The arm (default: :func:`lyapforce.plant.operational.load_arm6` of the problem's robot in
+        its coordinates).
+    branch : str, optional
+        IK branch at the start (default: that of the largest λ_M of the problem's bounds).
+    duration : float, optional
+        s (default ``problem.simulation.duration``).
+    step : float
+        RK4 step of a continuous run, s.
+    sample_period : float
+        T, s; 0 for continuous time, else the law's torque is held over each period.
+    substeps : int
+        RK4 steps per period when T > 0.
+    stiffness : float, optional
+        k, N/m (default the plane's nominal).
+    tangential_offset : float
+        m.
+    orientation_offset : (3,) float
+        rad.
+    record_every : int
+        Keep every this many steps in the trajectories.
+
+    Returns
+    -------
+    Arm6Result
+
+    Raises
+    ------
+    SpecError
+        A problem that is not 6-DOF, or a non-positive step / negative period.
+    SimulationError
+        The start pose cannot be reached on the branch.
+    """
+    import pinocchio as pin
+
+    if not problem.six_dof:
+        raise SpecError("robot.dof", "the 6-DOF simulation needs a 6-DOF problem ([robot] dof = 6).")
+    if not (math.isfinite(step) and step > 0):
+        raise SpecError("step", f"must be a finite number > 0 s, got {step!r}.")
+    if not (math.isfinite(sample_period) and sample_period >= 0):
+        raise SpecError("sample_period", f"must be >= 0 s, got {sample_period!r}.")
+    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+        raise SpecError("substeps", f"must be an integer >= 1, got {substeps!r}.")
+    box = problem.pose_box()
+    if arm is None:
+        assert problem.robot is not None
+        arm = load_arm6(problem.robot, box.coordinates)
+    elif arm.coordinates != box.coordinates:
+        arm = arm.with_coordinates(box.coordinates)
+    if branch is None:
+        from lyapforce.plant.bounds import simulation_branch
+
+        branch = simulation_branch(problem, arm)  # type: ignore[arg-type]
+    env, task = problem.environment, problem.task
+    k = float(env.stiffness if stiffness is None else stiffness)
+    T_end = float(problem.simulation.duration if duration is None else duration)
+    n_p = env.n
+    n6 = np.concatenate([n_p, np.zeros(3)])
+    x0p = env.x0
+    L = arm.L
+    phi_d = np.asarray(task.orientation or (0.0, 0.0, 0.0), dtype=float)
+    x_d = np.array(box.x_of(task.position, phi_d))
+    f_d = task.force * n6
+    x_inf, f_inf = equilibrium6(problem, k)
+
+    # start: at rest on the undeformed plane, off x_d along it, orientation off φ_d
+    nn = np.outer(n_p, n_p)
+    on_plane = nn @ x0p + (np.eye(3) - nn) @ np.asarray(task.position, dtype=float)
+    t1 = np.cross(n_p, [1.0, 0.0, 0.0] if abs(n_p[0]) < 0.9 else [0.0, 1.0, 0.0])
+    t1 /= np.linalg.norm(t1)
+    x_start = np.array(box.x_of(on_plane + tangential_offset * t1, phi_d + np.asarray(orientation_offset)))
+    try:
+        q = np.asarray(arm.ik(x_start, branch=branch), dtype=float)
+    except LyapforceError as exc:
+        raise SimulationError(
+            f"cannot place the arm at the start of the contact run, x = {x_start.round(4).tolist()}: {exc}. "
+            "Move task.position or environment.point inside the workspace."
+        ) from None
+    model, data = arm.model, arm.model.createData()
+
+    def contact(x: Array) -> tuple[Array, float]:
+        pen = float(n_p @ (x[:3] - x0p))
+        return (k * pen * n6 if pen > 0.0 else np.zeros(6)), pen
+
+    fid = arm.frame_id
+
+    def kinematics(q: Array) -> tuple[Array, Array]:
+        # J_x = T(x)⁻¹ J and x = (p, L·φ) from one kinematics pass (what Arm6.jacobian_x does)
+        J = arm.jacobian(q)
+        M = arm.data.oMf[fid]
+        x = arm.x_of_pose(M.translation, M.rotation)
+        return arm.T_inv(x) @ J, x
+
+    def torque(q: Array, qd: Array, w: Array) -> tuple[Array, Array, Array]:
+        # the law's joint torque τ = J_xᵀ (u − g) + g_Q (3c)-(3d), and what it read
+        Jx, x = kinematics(q)
+        f, _ = contact(x)
+        u_ng = law16_operational(gains, x, Jx @ qd, x_d, f_d, f, w)
+        return Jx.T @ u_ng + arm.gravity(q), x, f
+
+    def deriv(q: Array, qd: Array, w: Array, tau: Array | None) -> tuple[Array, Array, Array]:
+        Jx, x = kinematics(q)
+        f, _ = contact(x)
+        if tau is None:  # continuous time: the law at this state
+            tau = Jx.T @ law16_operational(gains, x, Jx @ qd, x_d, f_d, f, w) + arm.gravity(q)
+        qdd = np.array(pin.aba(model, data, q, qd, tau - Jx.T @ f))
+        return qd, qdd, f_d - f
+
+    def rk4(q: Array, qd: Array, w: Array, h: float, tau: Array | None) -> tuple[Array, Array, Array]:
+        k1 = deriv(q, qd, w, tau)
+        k2 = deriv(q + 0.5 * h * k1[0], qd + 0.5 * h * k1[1], w + 0.5 * h * k1[2], tau)
+        k3 = deriv(q + 0.5 * h * k2[0], qd + 0.5 * h * k2[1], w + 0.5 * h * k2[2], tau)
+        k4 = deriv(q + h * k3[0], qd + h * k3[1], w + h * k3[2], tau)
+        return (q + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]),
+                qd + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]),
+                w + h / 6 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2]))
+
+    digital = sample_period > 0.0
+    h = sample_period / substeps if digital else step
+    n_steps = max(1, int(round(T_end / h)))
+    qd, w = np.zeros(6), np.zeros(6)
+    ts, qs, xs, fs = [0.0], [q.copy()], [arm.coords(q)], [contact(arm.coords(q))[0]]
+    max_pen, losses, in_contact, diverged = 0.0, 0, False, False
+    tau_held: Array | None = None
+    t0 = time.perf_counter()
+    for i in range(n_steps):
+        if digital and i % substeps == 0:
+            tau_held, _, _ = torque(q, qd, w)
+        q, qd, w = rk4(q, qd, w, h, tau_held if digital else None)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))) or float(np.max(np.abs(qd))) > _QD_MAX:
+            diverged = True
+            break
+        x = arm.coords(q)
+        f, pen = contact(x)
+        max_pen = max(max_pen, pen)
+        if pen > 0.0:
+            in_contact = True
+        elif in_contact:
+            losses += 1
+            in_contact = False
+        if (i + 1) % record_every == 0 or i == n_steps - 1:
+            ts.append((i + 1) * h)
+            qs.append(q.copy())
+            xs.append(x)
+            fs.append(f)
+    wall = time.perf_counter() - t0
+    x_final = xs[-1]
+    f_final = fs[-1]
+    phi_final = x_final[3:] / L
+    c = {
+        "convention": "x = (p, L·φ), R = exp([φ]×) R₀",
+        "length_scale": L,
+        "reference_orientation": [float(v) for v in box.coordinates.reference_orientation],
+        "rotational_stiffness": gains.kp * L * L,
+        "rotational_stiffness_unit": "N·m/rad",
+    }
+    simulated = ts[-1]
+    summary = Arm6Summary(
+        robot=arm.name, branch=str(branch), scenario="contact", controller="paper", integrator="rk4",
+        stiffness=k, sample_period=float(sample_period), step=h, duration=simulated,
+        x_inf=x_inf.tolist(), f_inf=f_inf.tolist(), x_final=x_final.tolist(), f_final=f_final.tolist(),
+        phi_d=phi_d.tolist(), phi_final=phi_final.tolist(),
+        distance_to_equilibrium=float(np.linalg.norm(x_final - x_inf)),
+        position_error=float(np.linalg.norm(x_final[:3] - x_inf[:3])),
+        orientation_error=float(np.linalg.norm(phi_final - phi_d)),
+        final_force_error=float(np.linalg.norm(f_final - f_d)),
+        max_penetration=max_pen, contact_losses=losses, diverged=diverged,
+        wall_time=wall, real_time_factor=simulated / wall if wall > 0 else math.inf, coordinates=c,
+    )
+    return Arm6Result(summary=summary, t=np.array(ts), q=np.array(qs), x=np.array(xs), f=np.array(fs))
