@@ -65,6 +65,9 @@ def _plausible(kind: Kind) -> st.SearchStrategy[Any]:
         return st.lists(st.sampled_from(["j1", "wrist_1_joint", ""]), max_size=3)
     if kind is Kind.NUMBERS:
         return st.lists(num, max_size=3)
+    if kind is Kind.BOX3:  # [[min, max]] * 3, sometimes malformed or reaching |φ| >= π
+        small = st.floats(min_value=-4.0, max_value=4.0, allow_nan=False)
+        return st.lists(st.lists(small, min_size=1, max_size=3), min_size=2, max_size=4)
     return st.one_of(st.fixed_dictionaries({}, optional={"min": num, "max": num}), st.lists(num, min_size=1,
                                                                                             max_size=3))
 

@@ -268,3 +268,32 @@ def test_tune_cli_on_the_six_dof_problem(example_bounds) -> None:  # noqa: ANN00
     assert r.exit_code == 0, r.output
     assert "6-DOF: position and orientation, coordinates x = (p, L·φ)" in r.output
     assert "N·m/rad" in r.output
+
+
+@pytest.mark.parametrize("args", [
+    ["campaign", str(EXAMPLE), "--runs", "1"],
+    ["report", str(EXAMPLE), "--html", "r.html"],
+    ["envelope", str(EXAMPLE)],
+    ["tune", str(EXAMPLE), "--report", "rep"],
+    ["export", str(EXAMPLE), "--format", "c", "--out", "out"],
+])
+def test_commands_not_offered_in_6dof_refuse_before_any_work(args: list[str], tmp_path: Path,
+                                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    import time
+
+    t0 = time.perf_counter()
+    r = runner.invoke(app, args)
+    assert r.exit_code == 2, r.output
+    assert "not offered for a 6-DOF problem" in r.output
+    assert "Traceback" not in r.output
+    assert time.perf_counter() - t0 < 5.0  # refused before bounds or tuning
+
+
+def test_three_coordinate_simulation_refuses_a_six_dof_problem() -> None:
+    from lyapforce.simulation.simulate import simulate
+    from lyapforce.spec import Gains
+
+    with pytest.raises(SpecError) as info:
+        simulate(load_problem(EXAMPLE), Gains(5000, 500, 0, 4))
+    assert info.value.field == "robot.dof"

@@ -931,6 +931,23 @@ def coverage_text(result: Any, kp: float | None = None) -> str | None:
     return text
 
 
+def refuse_six_dof(problem: Any, what: str) -> None:
+    """Exit 2 when ``what`` (a command or flag) meets a 6-DOF problem it does not run yet.
+
+    Parameters
+    ----------
+    problem : Problem
+        The loaded problem.
+    what : str
+        ``"campaign"``, ``"tune --report"``, ...
+    """
+    if getattr(problem, "six_dof", False):
+        fail(f"{what}: not offered for a 6-DOF problem ([robot] dof = 6) yet — its simulations, reports and "
+             "exported controller are written for the 3-coordinate model. On a 6-DOF problem run "
+             "`lyapforce bounds`, `check`, `tune` (without --report) and `simulate` (one contact run of the "
+             "six-joint arm).")
+
+
 def six_dof_line(result: Any, kp: float | None = None) -> str:
     """The "6-DOF: position and orientation, coordinates …" line of a 6-DOF result, else ``""``.
 

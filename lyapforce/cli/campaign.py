@@ -23,6 +23,7 @@ from lyapforce.cli._common import (
     num,
     output_path,
     override_flags,
+    refuse_six_dof,
     rows_text,
     stage,
 )
@@ -94,7 +95,9 @@ def campaign_command(
         from lyapforce.simulation.campaign import run_campaign
 
     output_path(plot, "--plot", (".png", ".svg"))
-    prob = simulated_problem(flags.load(problem), quiet)
+    loaded = flags.load(problem)
+    refuse_six_dof(loaded, "campaign")
+    prob = simulated_problem(loaded, quiet)
     from lyapforce.simulation.campaign import campaign_size, scheduler_address
 
     campaign_size(prob, runs, duration=duration,  # refuse runaway work before tuning

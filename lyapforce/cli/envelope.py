@@ -28,6 +28,7 @@ from lyapforce.cli._common import (
     num,
     output_path,
     override_flags,
+    refuse_six_dof,
     rows_text,
 )
 from lyapforce.cli.simulate import controller_overrides, resolve_gains
@@ -64,7 +65,9 @@ def envelope_command(
     from lyapforce.status import EnvelopeStatus
 
     output_path(plot, "--plot", (".png", ".svg"))
-    prob = controller_overrides(flags.load(problem), integral, integral_limit, contact_threshold, None)
+    loaded = flags.load(problem)
+    refuse_six_dof(loaded, "envelope")
+    prob = controller_overrides(loaded, integral, integral_limit, contact_threshold, None)
     choice = resolve_gains(prob, flags, show_progress=False if quiet else None)
     env = envelope(prob, design=choice, confirm=not no_confirm, figure=plot is not None or json_out)
     if plot is not None:

@@ -22,6 +22,7 @@ from lyapforce.cli._common import (
     guarded,
     output_path,
     override_flags,
+    refuse_six_dof,
     stage,
 )
 
@@ -103,6 +104,7 @@ def report_command(
         from lyapforce.job import run_job
 
     prob = flags.load(problem)
+    refuse_six_dof(prob, "report")
     if flags.gains():  # the flags replace the problem's [gains] (given gains: the report checks them)
         from dataclasses import replace
 

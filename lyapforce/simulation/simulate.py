@@ -616,6 +616,9 @@ def simulate(
     SimulationError
         If the start configuration cannot be reached.
     """
+    if problem.six_dof:  # [six-dof] hook: the 6-joint arm has its own simulation
+        raise SpecError("robot.dof", "this simulation runs the 3-coordinate model; a 6-DOF problem ([robot] dof = 6) "
+                                     "is simulated by lyapforce.simulation.arm6.simulate_arm6 (`lyapforce simulate`).")
     if controller not in CONTROLLERS:
         raise SpecError("controller", f"unknown controller {controller!r}; choose one of {', '.join(CONTROLLERS)}.")
     if scenario not in SCENARIOS:
