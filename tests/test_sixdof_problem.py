@@ -297,3 +297,13 @@ def test_three_coordinate_simulation_refuses_a_six_dof_problem() -> None:
     with pytest.raises(SpecError) as info:
         simulate(load_problem(EXAMPLE), Gains(5000, 500, 0, 4))
     assert info.value.field == "robot.dof"
+
+
+def test_repair_states_the_coordinates(example_bounds) -> None:  # noqa: ANN001
+    r = runner.invoke(app, ["repair", str(EXAMPLE), "--kp", "5000", "--kd", "500", "--kf", "0", "--ki", "60", "--json"])
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.stdout)
+    assert doc["bounds"]["coordinates"]["length_scale"] == 0.1
+    assert doc["bounds"]["lambda_max"] == pytest.approx(example_bounds.lambda_max, rel=1e-12)
+    kp = doc["gains"]["kp"]
+    assert f"k_P·L² = {kp * 0.01:.6g} N·m/rad" in doc["coordinates_text"]

@@ -25,6 +25,7 @@ from lyapforce.cli._common import (
     num,
     override_flags,
     robustness_text,
+    six_dof_line,
     solver_lines,
 )
 from lyapforce.errors import SolverInaccurateWarning
@@ -108,6 +109,7 @@ def repair_command(
     limits and stiffness range are used too. Without PROBLEM the built-in default problem is
     not used: the flags must give the gains and both --lambda-max and --phi.
     """
+    pb = None
     if problem is None:
         bounds, limits, stiffness, table = flags.plant_bounds(), None, flags.stiffness(), None
         kind = BoundsKind.GIVEN
@@ -129,9 +131,16 @@ def repair_command(
         doc = to_dict(res)
         doc["distance_definition"] = REPAIR_DISTANCE
         doc["bounds"] = {**to_dict(bounds), "kind": str(kind)}  # as check --json and tune --json
+        line = "" if pb is None else six_dof_line(pb.result, res.gains.kp)
+        if line:  # 6-DOF: the coordinates the bounds (and so the repaired gains) are in
+            doc["bounds"]["coordinates"] = pb.result.coordinates  # type: ignore[union-attr]
+            doc["coordinates_text"] = line
         emit_json(doc)
     else:
         typer.echo(render_repair(res, kind))
+        line = "" if pb is None else six_dof_line(pb.result, res.gains.kp)
+        if line:  # 6-DOF: the rotational stiffness of the repaired gains
+            typer.echo(line)
 
 
 def register(app: typer.Typer) -> None:
