@@ -137,7 +137,17 @@ def builtin_names() -> tuple[str, ...]:
 
 
 def entry(name: str) -> RobotEntry | None:
-    """The entry of built-in ``name`` (case as given), or None when there is none."""
+    """The entry of built-in ``name`` (case as given), or None when there is none.
+
+    Parameters
+    ----------
+    name : str
+        The built-in's name (``"ur5"``).
+
+    Returns
+    -------
+    RobotEntry or None
+    """
     for e in BUILTIN_ROBOTS:
         if e.name == name:
             return e

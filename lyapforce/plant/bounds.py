@@ -691,7 +691,19 @@ COORDINATES_CONVENTION = (
 
 
 def coordinates_document(arm: Arm6, box: PoseBox) -> dict[str, Any]:
-    """The ``coordinates`` entry of a 6-DOF result: the convention, L, R₀ and the orientation box."""
+    """The ``coordinates`` entry of a 6-DOF result: the convention, L, R₀ and the orientation box.
+
+    Parameters
+    ----------
+    arm : Arm6
+        The arm (its tool frame and R₀ as a matrix).
+    box : PoseBox
+        The pose box (L, R₀, the orientation box and the box in x = (p, L·φ)).
+
+    Returns
+    -------
+    dict
+    """
     c = box.coordinates
     return {
         "dof": 6,

@@ -115,12 +115,32 @@ def _skew(v: np.ndarray) -> np.ndarray:
 
 
 def left_jacobian(phi: Sequence[float] | np.ndarray) -> np.ndarray:
-    """``J_l(φ)`` of SO(3): ``ω = J_l(φ) φ̇`` for ``R = exp([φ]×) R₀`` (``= Jexp3(φ)ᵀ``)."""
+    """``J_l(φ)`` of SO(3): ``ω = J_l(φ) φ̇`` for ``R = exp([φ]×) R₀`` (``= Jexp3(φ)ᵀ``).
+
+    Parameters
+    ----------
+    phi : (3,) array_like
+        Rotation vector, rad.
+
+    Returns
+    -------
+    (3, 3) ndarray
+    """
     return np.array(_pin().Jexp3(np.asarray(phi, dtype=float))).T
 
 
 def left_jacobian_inv(phi: Sequence[float] | np.ndarray) -> np.ndarray:
-    r"""``J_l(φ)⁻¹ = I − ½[φ]× + (1/θ² − (1 + cos θ)/(2θ sin θ)) [φ]×²``, θ = |φ| < π."""
+    r"""``J_l(φ)⁻¹ = I − ½[φ]× + (1/θ² − (1 + cos θ)/(2θ sin θ)) [φ]×²``, θ = |φ| < π.
+
+    Parameters
+    ----------
+    phi : (3,) array_like
+        Rotation vector, rad (|φ| < π).
+
+    Returns
+    -------
+    (3, 3) ndarray
+    """
     p = np.asarray(phi, dtype=float)
     th = float(np.linalg.norm(p))
     S = _skew(p)
@@ -132,7 +152,18 @@ def left_jacobian_inv(phi: Sequence[float] | np.ndarray) -> np.ndarray:
 
 
 def rotation_vector(R: np.ndarray) -> np.ndarray:
-    """The rotation vector φ of ``R`` (``R = exp([φ]×)``, |φ| <= π)."""
+    """The rotation vector φ of ``R`` (``R = exp([φ]×)``, |φ| <= π).
+
+    Parameters
+    ----------
+    R : (3, 3) array_like
+        A rotation matrix.
+
+    Returns
+    -------
+    (3,) ndarray
+        φ, rad.
+    """
     return np.array(_pin().log3(np.asarray(R, dtype=float)))
 
 
@@ -627,6 +658,17 @@ def ur5_arm6(frame: str = "tool0", coordinates: OperationalCoordinates | None = 
 
     Operational frame ``tool0``: ``p`` its origin, ``R`` its orientation. Eight IK branches
     (module docstring) in front of the base.
+
+    Parameters
+    ----------
+    frame : str
+        The tool frame (its origin is p, its orientation R).
+    coordinates : OperationalCoordinates, optional
+        R₀ and L (default R₀ = I, L = 0.1 m).
+
+    Returns
+    -------
+    Arm6
     """
     path = _robots.example_robot_data_dir() / "ur_description" / "urdf" / "ur5_robot.urdf"
     model = _robots._build_urdf_model(path)
@@ -641,6 +683,19 @@ def puma560_arm6(frame: str = "link6", coordinates: OperationalCoordinates | Non
 
     Tool frame ``link6`` (DH frame 6, whose origin is the wrist centre: the published model
     has no tool offset). Base frame: DH frame 0 at the shoulder.
+
+    Parameters
+    ----------
+    frame : str
+        The tool frame (its origin is p, its orientation R).
+    coordinates : OperationalCoordinates, optional
+        R₀ and L (default R₀ = I, L = 0.1 m).
+    armature : bool
+        Include the published motor armature (rotor inertia) in the model.
+
+    Returns
+    -------
+    Arm6
     """
     model = _robots._puma560_full_model(armature=armature)
     return Arm6(model, frame, coordinates, name="puma560",
@@ -651,6 +706,25 @@ def puma560_arm6(frame: str = "link6", coordinates: OperationalCoordinates | Non
 def load_urdf6(path: str | Path, frame: str, lock: Sequence[str] = (), lock_values: Sequence[float] = (),
                coordinates: OperationalCoordinates | None = None, *, name: str | None = None) -> Arm6:
     """A 6-joint arm from a URDF, with ``lock`` joints fixed at ``lock_values``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The URDF file.
+    frame : str
+        The tool frame.
+    lock : sequence of str
+        Joints to fix.
+    lock_values : sequence of float
+        Their values (rad or m; default 0).
+    coordinates : OperationalCoordinates, optional
+        R₀ and L.
+    name : str, optional
+        Model name (default: the file's stem).
+
+    Returns
+    -------
+    Arm6
 
     Raises
     ------
@@ -708,6 +782,17 @@ def panda_arm6(frame: str = "panda_hand_tcp", coordinates: OperationalCoordinate
     remaining joints 1, 2, 4, 5, 6, 7 have no lateral shoulder offset, so the model has the one
     branch ``single`` (the solution the IK finds from the reference pose, Franka's "ready"
     pose with joint 3 at 0).
+
+    Parameters
+    ----------
+    frame : str
+        The tool frame (its origin is p, its orientation R).
+    coordinates : OperationalCoordinates, optional
+        R₀ and L (default R₀ = I, L = 0.1 m).
+
+    Returns
+    -------
+    Arm6
     """
     path = _robots.example_robot_data_dir() / "panda_description" / "urdf" / "panda.urdf"
     model = _robots._build_urdf_model(path)

@@ -1379,7 +1379,17 @@ class PointRobot(Robot):
 
 # --------------------------------------------------------------------------- factory
 def point(frame: str = "tool") -> PointRobot:
-    """The analytic point model (:class:`PointRobot` with its default parameters); its one frame is ``tool``."""
+    """The analytic point model (:class:`PointRobot` with its default parameters); its one frame is ``tool``.
+
+    Parameters
+    ----------
+    frame : str
+        ``"tool"``, the only frame.
+
+    Returns
+    -------
+    PointRobot
+    """
     if frame != "tool":
         raise RobotModelError(f"unknown frame {frame!r} for the point model; its only frame is 'tool'.")
     return PointRobot()
