@@ -56,6 +56,7 @@ def _independent_pose(problem, q):  # noqa: ANN001, ANN202
     return M.translation.copy(), pin.log3(M.rotation @ R0.T)
 
 
+@pytest.mark.slow  # bounds of the 6×6 B over the pose box (about 15 s of CPU) or a 5 s run
 @pytest.mark.parametrize(("phi_d", "k"), [((0.0, 0.0, 0.0), None), ((0.05, -0.04, 0.03), 5.0e4)])
 def test_contact_run_reaches_the_6d_equilibrium(phi_d: tuple, k: float | None) -> None:
     import dataclasses
@@ -84,6 +85,7 @@ def test_contact_run_reaches_the_6d_equilibrium(phi_d: tuple, k: float | None) -
     assert np.linalg.norm(res.x[0] - np.array(s.x_inf)) > 1e-3
 
 
+@pytest.mark.slow  # bounds of the 6×6 B over the pose box (about 15 s of CPU) or a 5 s run
 def test_zero_order_hold_run_reaches_the_same_equilibrium() -> None:
     p = load_problem(EXAMPLE)
     res = simulate_arm6(p, GAINS, branch="left_up_noflip", duration=5.0, sample_period=1e-3)
@@ -103,6 +105,7 @@ def test_refuses_a_three_dof_problem_and_bad_steps() -> None:
     assert info.value.field == "sample_period"
 
 
+@pytest.mark.slow  # bounds of the 6×6 B over the pose box (about 15 s of CPU) or a 5 s run
 def test_simulate_cli_json_on_the_six_dof_problem() -> None:
     runner = CliRunner()
     gains = ["--kp", "5000", "--kd", "500", "--kf", "0", "--ki", "4"]
@@ -117,3 +120,7 @@ def test_simulate_cli_json_on_the_six_dof_problem() -> None:
     assert math.isfinite(s["real_time_factor"]) and s["real_time_factor"] > 0
     r = runner.invoke(app, ["simulate", str(EXAMPLE), *gains, "--controller", "full"])
     assert r.exit_code == 2 and "--controller" in r.output
+    r = runner.invoke(app, ["simulate", str(EXAMPLE), *gains, "--duration", "0.2"])
+    assert r.exit_code == 0, r.output
+    assert "6-DOF: position and orientation, coordinates x = (p, L·φ)" in r.output
+    assert "k_P·L² = 50 N·m/rad" in r.output and "real-time factor" in r.output

@@ -187,6 +187,7 @@ def example_bounds():  # noqa: ANN201
     return plant_bounds_for(load_problem(EXAMPLE), show_progress=False)
 
 
+@pytest.mark.slow  # bounds of the 6×6 B over the pose box (about 15 s of CPU) or a 5 s run
 def test_problem_bounds_are_the_pose_bounds(example_bounds) -> None:  # noqa: ANN001
     from lyapforce.gains.workflow import problem_bounds
     from lyapforce.plant.bounds import compute_pose_bounds
@@ -207,6 +208,7 @@ def test_problem_bounds_are_the_pose_bounds(example_bounds) -> None:  # noqa: AN
     assert not any("workspace.method = \"proven\"" in n for n in pb.result.notes)
 
 
+@pytest.mark.slow  # bounds of the 6×6 B over the pose box (about 15 s of CPU) or a 5 s run
 def test_bounds_cli_on_the_problem_file(example_bounds) -> None:  # noqa: ANN001
     r = runner.invoke(app, ["bounds", str(EXAMPLE), "--json"])
     assert r.exit_code == 0, r.output
@@ -222,6 +224,7 @@ def test_bounds_cli_on_the_problem_file(example_bounds) -> None:  # noqa: ANN001
     assert r.exit_code == 2 and "--length-scale" in r.output
 
 
+@pytest.mark.slow  # bounds of the 6×6 B over the pose box (about 15 s of CPU) or a 5 s run
 def test_check_cli_states_the_coordinates_and_the_rotational_stiffness(example_bounds) -> None:  # noqa: ANN001
     from lyapforce.analysis.conditions import check
     from lyapforce.spec import Gains
@@ -249,6 +252,7 @@ def test_check_cli_states_the_coordinates_and_the_rotational_stiffness(example_b
     assert r.exit_code == (0 if ref.certified else 1)
 
 
+@pytest.mark.slow  # bounds of the 6×6 B over the pose box (about 15 s of CPU) or a 5 s run
 def test_tune_cli_on_the_six_dof_problem(example_bounds) -> None:  # noqa: ANN001
     from lyapforce.analysis.conditions import check
     from lyapforce.spec import Gains
@@ -299,6 +303,7 @@ def test_three_coordinate_simulation_refuses_a_six_dof_problem() -> None:
     assert info.value.field == "robot.dof"
 
 
+@pytest.mark.slow  # bounds of the 6×6 B over the pose box (about 15 s of CPU) or a 5 s run
 def test_repair_states_the_coordinates(example_bounds) -> None:  # noqa: ANN001
     r = runner.invoke(app, ["repair", str(EXAMPLE), "--kp", "5000", "--kd", "500", "--kf", "0", "--ki", "60", "--json"])
     assert r.exit_code == 0, r.output
@@ -307,3 +312,20 @@ def test_repair_states_the_coordinates(example_bounds) -> None:  # noqa: ANN001
     assert doc["bounds"]["lambda_max"] == pytest.approx(example_bounds.lambda_max, rel=1e-12)
     kp = doc["gains"]["kp"]
     assert f"k_P·L² = {kp * 0.01:.6g} N·m/rad" in doc["coordinates_text"]
+
+
+@pytest.mark.slow  # bounds of the 6×6 B over the pose box (about 15 s of CPU) or a 5 s run
+def test_error_ball_leaving_the_pose_box_through_the_orientation_is_noted(example_bounds) -> None:  # noqa: ANN001
+    """φ_d = 0.1 rad: the 6-D ball of radius e_max = 0.01 m around L·φ_d = 0.01 m reaches
+    0.02 m, the box's face is at L·0.15 = 0.015 m: out by 5 mm; at φ_d = 0.04 it is inside."""
+    from lyapforce.errors import BoundsCoverageWarning
+    from lyapforce.gains.workflow import problem_bounds
+
+    out = problem_from_dict(_six(task={"orientation": [0.1, 0.0, 0.0]}))
+    with pytest.warns(BoundsCoverageWarning) as rec:
+        pb = problem_bounds(out, show_progress=False)
+    assert any("6-D error ball" in str(w.message) and "5 mm" in str(w.message) for w in rec)
+    assert any("6-D error ball" in n for n in pb.result.notes)
+    inside = problem_from_dict(_six(task={"orientation": [0.04, 0.0, 0.0]}))
+    pb = problem_bounds(inside, show_progress=False)
+    assert not any("error ball" in n for n in pb.result.notes)
