@@ -29,6 +29,7 @@ from lyapforce.cli._common import (
     guarded,
     num,
     override_flags,
+    refuse_six_dof,
     rho_window_text,
     solver_lines,
     stage,
@@ -77,7 +78,7 @@ def render_headline(run: Design, roa=None, e_max: float | None = None, report: P
     lines = [
         f"verdict: {'CERTIFIED' if run.certified else 'NOT certified'} — {scope.describe()}",
     ]
-    covers = coverage_text(run.bounds.result)
+    covers = coverage_text(run.bounds.result, run.gains.kp)
     if covers is not None:
         lines.append(f"  covers: {covers}")
     if roa is not None:
@@ -370,6 +371,8 @@ def tune_command(
         check_report_dir(report)
     problem_file = problem
     problem = flags.load(problem_file)
+    if report is not None:
+        refuse_six_dof(problem, "tune --report")
     if problem.gains is not None:
         # `tune` designs: a [gains] table is what it would replace (simulate, campaign and
         # report use the table's gains).

@@ -662,6 +662,9 @@ def simulate(
     sensor, desired_mass, q_guess, engine = opts.sensor, opts.desired_mass, opts.q_guess, opts.engine
     tangential_offset, setpoint_step = opts.tangential_offset, opts.setpoint_step
     compute_lyapunov, controller_spec = opts.compute_lyapunov, opts.controller_spec
+    if problem.six_dof:  # [six-dof] hook: the 6-joint arm has its own simulation
+        raise SpecError("robot.dof", "this simulation runs the 3-coordinate model; a 6-DOF problem ([robot] dof = 6) "
+                                     "is simulated by lyapforce.simulation.arm6.simulate_arm6 (`lyapforce simulate`).")
     if controller not in CONTROLLERS:
         raise SpecError("controller", f"unknown controller {controller!r}; choose one of {', '.join(CONTROLLERS)}.")
     if scenario not in SCENARIOS:
