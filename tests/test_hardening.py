@@ -401,7 +401,7 @@ class TestDamagedCache:
         return path
 
     @pytest.mark.parametrize("damage", ["tamper", "tamper_resealed", "nan", "huge_int", "huge_int_resealed",
-                                        "negative_phi_resealed", "fifo"])
+                                        "negative_phi_resealed", "zero_phi_resealed", "fifo"])
     def test_a_damaged_entry_is_computed_again_never_printed(self, tmp_path: Path, damage: str,
                                                              monkeypatch: pytest.MonkeyPatch) -> None:
         import json
@@ -422,6 +422,8 @@ class TestDamagedCache:
                 value["lambda_max"] = 1e-3  # well typed, impossible (< λ_m)
             elif damage.startswith("negative_phi"):
                 value["phi"] = -1.0
+            elif damage.startswith("zero_phi"):  # in range, but not the worst over the branches
+                value["phi"] = 0.0
             elif damage.startswith("huge_int"):
                 value["lambda_max"] = 10**400
             if damage.endswith("_resealed"):

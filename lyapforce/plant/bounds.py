@@ -458,16 +458,37 @@ def compute_bounds(
 
 
 def _plausible(result: BoundsResult) -> bool:
-    """The range check of a cached result, as for user input: ``0 < λ_m ≤ λ_M``, ``Φ ≥ 0``,
-    ``σ_min(J) ≥ 0``, on the result and each of its branches (every number is already finite:
-    :func:`lyapforce.runtime.cache.from_dict`), and a safety factor ``≥ 1``."""
+    """The range check of a cached result, as for user input, and its internal consistency.
+
+    Ranges: ``0 < λ_m ≤ λ_M``, ``Φ ≥ 0``, ``σ_min(J) ≥ 0`` on the result and each of its
+    branches (every number is already finite: :func:`lyapforce.runtime.cache.from_dict`),
+    and a safety factor ``≥ 1``. Consistency, exactly as :func:`_bound_branch` and
+    :func:`_compute_bounds` compute them (the same floating-point operations): each branch's
+    bounds from its extremes' values (``λ_m = value / s``, ``λ_M = value · s``,
+    ``Φ = value · s``, ``σ = value``), and the result's from the worst over its branches. A
+    value changed alone is refused even when the entry's checksum was recomputed.
+    """
+    sf = result.safety_factor
 
     def ok(lm: float | None, lM: float, ph: float, sg: float | None) -> bool:
         return (lM > 0 and ph >= 0 and (lm is None or 0 < lm <= lM) and (sg is None or sg >= 0))
 
-    return (result.safety_factor >= 1.0 and result.samples >= 0 and result.evaluations >= 0
+    def at(e: Extremum | None, value: float, f) -> bool:  # noqa: ANN001
+        return e is None or f(e.value) == value
+
+    if not (sf >= 1.0 and result.samples >= 0 and result.evaluations >= 0
             and ok(result.lambda_min, result.lambda_max, result.phi, result.sigma_min_J)
-            and all(ok(b.lambda_min, b.lambda_max, b.phi, b.sigma_min_J) for b in result.branches))
+            and all(ok(b.lambda_min, b.lambda_max, b.phi, b.sigma_min_J) for b in result.branches)):
+        return False
+    for b in result.branches:
+        if not (at(b.lambda_min_at, b.lambda_min, lambda v: v / sf) and at(b.lambda_max_at, b.lambda_max, lambda v: v * sf)
+                and at(b.phi_at, b.phi, lambda v: v * sf) and at(b.sigma_min_J_at, b.sigma_min_J, lambda v: v)):
+            return False
+    if result.branches and result.kind == SAMPLED:
+        bs = result.branches
+        return (result.lambda_min == min(b.lambda_min for b in bs) and result.lambda_max == max(b.lambda_max for b in bs)
+                and result.phi == max(b.phi for b in bs) and result.sigma_min_J == min(b.sigma_min_J for b in bs))
+    return True
 
 
 def _cache_key(

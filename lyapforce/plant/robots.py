@@ -694,7 +694,8 @@ class Robot(ABC):
 # --------------------------------------------------------------------------- model check
 #: Relative tolerance of the robot model check: an inertia's symmetry, its positive
 #: definiteness and the triangle inequality of its principal moments are tested to this
-#: fraction of its trace (rounding in a URDF's printed decimals stays well inside it).
+#: fraction of the sum of its absolute entries (rounding in a URDF's printed decimals stays
+#: well inside it).
 _INERTIA_RTOL = 1e-9
 #: Number of configurations (besides the reference pose) at which the model check tests
 #: that B_Q(q), hence B(x) = J^{-T} B_Q J^{-1} wherever J is regular, is positive definite.
@@ -728,7 +729,8 @@ def inertia_problem(mass: float, inertia: np.ndarray, *, strict: bool = True) ->
         None for a massless placeholder (mass 0 and inertia 0, as URDFs give for frames)
         and for a real body: mass finite and > 0, inertia finite, symmetric, positive
         definite, its principal moments ``a ≤ b ≤ c`` with ``a + b ≥ c`` (all to
-        :data:`_INERTIA_RTOL` of the trace); otherwise one phrase saying what is wrong.
+        :data:`_INERTIA_RTOL` of the sum of the inertia's absolute entries); otherwise one
+        phrase saying what is wrong.
     """
     I = np.asarray(inertia, dtype=float)
     if not math.isfinite(mass):
