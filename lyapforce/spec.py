@@ -580,7 +580,7 @@ class Task:
     orientation : (3,) float, optional
         6-DOF arms only (``[robot] dof = 6``): the desired orientation φ_d, rad, as the rotation
         vector of R_d R₀ᵀ (relative to ``workspace.reference_orientation`` R₀), inside
-        ``workspace.orientation_box`` (so |φ_d| < π). Default (0, 0, 0): the tool held at R₀.
+        ``workspace.orientation_box`` (so ‖φ_d‖ < π). Default (0, 0, 0): the tool held at R₀.
     """
 
     position: Vec3 = (0.4, 0.0, 0.2)
@@ -863,10 +863,10 @@ class Workspace:
     reference_orientation : (3,) float, optional
         6-DOF arms only (``[robot] dof = 6``): R₀, the nominal tool orientation in the base
         frame as a rotation vector, rad (tool pointing down: [3.141592653589793, 0, 0]). Any
-        finite vector; the |φ| < π rule applies to φ and φ_d, never to R₀. Default (0, 0, 0).
+        finite vector; the ‖φ‖ < π rule applies to φ and φ_d, never to R₀. Default (0, 0, 0).
     orientation_box : list of three [min, max], optional
         6-DOF arms only: the box of the components of φ (R = exp([φ]×) R₀), rad, over which
-        B is bounded; every φ of it must have |φ| < π − 0.001. Default [[0, 0], [0, 0], [0, 0]].
+        B is bounded; every φ of it must have ‖φ‖ < π − 0.001. Default [[0, 0], [0, 0], [0, 0]].
     length_scale : float, optional
         6-DOF arms only: L > 0, m, of the orientation coordinates L·φ in x = (p, L·φ); λ_m,
         λ_M, Φ and the verdict depend on it. Default 0.1. In the coordinates x = (p, L·φ),
@@ -910,7 +910,7 @@ class Workspace:
         if self.length_scale is not None:
             _set(self, "length_scale", _checked(self, "workspace", "length_scale", unit="m"))
         if self.six_dof_keys:
-            self.pose_box()  # |φ| < π over the orientation box, named workspace.orientation_box
+            self.pose_box()  # ‖φ‖ < π over the orientation box, named workspace.orientation_box
 
     @property
     def six_dof_keys(self) -> tuple[str, ...]:
@@ -984,8 +984,8 @@ def _box3(field_name: str, value: Any) -> Box3:
 
 #: Default characteristic length L of the orientation coordinates L·φ, m.
 DEFAULT_LENGTH_SCALE = 0.1
-#: How close |φ| may come to π on an orientation box, rad: the rotation vector's log map is
-#: not smooth at |φ| = π (two vectors name the same rotation there).
+#: How close ‖φ‖ may come to π on an orientation box, rad: the rotation vector's log map is
+#: not smooth at ‖φ‖ = π (two vectors name the same rotation there).
 PI_MARGIN = 1e-3
 
 
@@ -1001,7 +1001,7 @@ class OperationalCoordinates:
     ----------
     reference_orientation : (3,) float
         R₀ as a rotation vector in the base frame, rad (tool pointing down: (π, 0, 0)). Any
-        finite vector: the |φ| < π rule applies to φ, never to R₀.
+        finite vector: the ‖φ‖ < π rule applies to φ, never to R₀.
     length_scale : float
         L, m (> 0; default 0.1).
     """
@@ -1026,7 +1026,7 @@ class PoseBox:
         The position box of the tool frame's origin, the error radius e_max of (28) (in the
         coordinates x = (p, L·φ), m) and the IK branch.
     orientation_lower, orientation_upper : (3,) float
-        Corners of the box of φ components, rad. Every φ of the box has |φ| < π − 1e-3.
+        Corners of the box of φ components, rad. Every φ of the box has ‖φ‖ < π − 1e-3.
     coordinates : OperationalCoordinates
         R₀ and L.
     """
@@ -1054,7 +1054,7 @@ class PoseBox:
                 "workspace.orientation_box",
                 f"reaches |φ| = {reach:.6g} rad at φ = ({', '.join(f'{v:g}' for v in far)}) rad; every φ "
                 f"of the box must have |φ| < π − {PI_MARGIN:g} rad (the rotation vector is not smooth at "
-                "|φ| = π). Shrink the orientation box, or choose a reference orientation R₀ nearer the "
+                "‖φ‖ = π). Shrink the orientation box, or choose a reference orientation R₀ nearer the "
                 "orientations of the task.",
             )
         _set(self, "orientation_lower", lo)

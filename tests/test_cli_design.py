@@ -103,7 +103,7 @@ def test_check_help_documents_the_exit_codes():
         ([*GOOD, "--lambda-max", "6", "--phi", "-1"], "error: --phi:"),
         ([*GOOD, *BOUNDS, "--lambda-min", "7"], "error: --lambda-min:"),
         ([*GOOD, *BOUNDS, "--rho", "-1"], "rho"),
-        ([*GOOD, *BOUNDS, "--k-min", "10", "--k-max", "1"], "k_min"),
+        ([*GOOD, *BOUNDS, "--k-min", "10", "--k-max", "1"], "--k-min"),  # the flag, named as the user typed it
     ],
     ids=["kp<0", "kp-nan", "phi<0", "lm>lM", "rho<0", "k-swapped"],
 )

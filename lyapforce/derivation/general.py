@@ -28,7 +28,7 @@ m-dependent facts the proof uses are (37) and (28) for the m×m B and the m-vect
 
 What does differ at m = 6 (assumptions, not conditions): the region where (37), (28) must
 hold is the pose box, and the ball ‖e‖ ≤ e_max in (p, L·φ) around the equilibrium must lie in
-it and keep |φ| < π; the equilibrium (12) puts the orientation at φ_d (n has no orientation
+it and keep ‖φ‖ < π; the equilibrium (12) puts the orientation at φ_d (n has no orientation
 component); and f = k n nᵀ(x − x0) with n = (n_p, 0) is the paper's contact only if the
 contact point is the tool frame's origin.
 """

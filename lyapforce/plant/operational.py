@@ -9,7 +9,7 @@ coordinates fixed by the project (so that results compare with independent compu
   rotation vector of ``R R₀ᵀ``, i.e. ``R = exp([φ]×) R₀`` (R the tool frame's orientation in
   the base frame, R₀ a nominal orientation given as a rotation vector), ``L > 0`` a
   characteristic length (m, default 0.1). ``x = h(q)`` is a function of the configuration,
-  invertible on a box away from ``|φ| = π`` and from kinematic singularities: these are
+  invertible on a box away from ``‖φ‖ = π`` and from kinematic singularities: these are
   Lagrangian coordinates, so ``B`` is a true inertia, (5) holds with the Christoffel ``C``.
 * The twist ``ν = (v, ω)`` in base axes is ``ν = T(x) ẋ`` with
 
@@ -130,12 +130,12 @@ def left_jacobian(phi: Sequence[float] | np.ndarray) -> np.ndarray:
 
 
 def left_jacobian_inv(phi: Sequence[float] | np.ndarray) -> np.ndarray:
-    r"""``J_l(φ)⁻¹ = I − ½[φ]× + (1/θ² − (1 + cos θ)/(2θ sin θ)) [φ]×²``, θ = |φ| < π.
+    r"""``J_l(φ)⁻¹ = I − ½[φ]× + (1/θ² − (1 + cos θ)/(2θ sin θ)) [φ]×²``, θ = ‖φ‖ < π.
 
     Parameters
     ----------
     phi : (3,) array_like
-        Rotation vector, rad (|φ| < π).
+        Rotation vector, rad (‖φ‖ < π).
 
     Returns
     -------
@@ -152,7 +152,7 @@ def left_jacobian_inv(phi: Sequence[float] | np.ndarray) -> np.ndarray:
 
 
 def rotation_vector(R: np.ndarray) -> np.ndarray:
-    """The rotation vector φ of ``R`` (``R = exp([φ]×)``, |φ| <= π).
+    """The rotation vector φ of ``R`` (``R = exp([φ]×)``, ‖φ‖ <= π).
 
     Parameters
     ----------
@@ -586,7 +586,7 @@ class Arm6:
             raise RobotModelError(f"x: expected six finite numbers (p, L·φ), got {np.asarray(x).tolist()}.")
         if np.linalg.norm(x[3:]) / self.L >= math.pi:
             raise RobotModelError(f"x: |φ| = {np.linalg.norm(x[3:]) / self.L:.6g} rad >= π; the coordinates are "
-                                  "defined for |φ| < π.")
+                                  "defined for ‖φ‖ < π.")
         p, R = self.pose_of_x(x)
         return x, p, R
 

@@ -297,10 +297,13 @@ def _build(tp: Any, v: Any) -> Any:
         if not isinstance(v, dict):
             raise _Mismatch(f"expected an object for {tp.__name__}")
         hints = typing.get_type_hints(tp)
-        names = [f.name for f in dataclasses.fields(tp) if f.init]
-        if set(v) != set(names):
+        fields = [f for f in dataclasses.fields(tp) if f.init]
+        # a field the serialiser leaves out while None (spec.OMIT_NONE) may be absent: it is None
+        optional = {f.name for f in fields if f.metadata.get("omit_if_none")}
+        names = [f.name for f in fields]
+        if not set(names) - optional <= set(v) <= set(names):
             raise _Mismatch(f"fields of {tp.__name__} differ")
-        return tp(**{n: _build(hints[n], v[n]) for n in names})
+        return tp(**{n: _build(hints[n], v[n]) for n in names if n in v})
     if isinstance(tp, type) and issubclass(tp, enum.Enum):
         try:
             return tp(v)
