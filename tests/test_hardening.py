@@ -694,7 +694,7 @@ class TestOneWriterAtATime:
         "    with real_locked(folders, wait):\n"
         "        yield\n"
         "io.os.replace, io._folders_locked = slow_replace, locked\n"
-        "sys.argv = ['lyapforce', 'tune', '--report', 'same']\n"
+        "sys.argv = ['lyapforce', 'tune', TAG + '.toml', '--report', 'same']\n"
         "main()\n"
     )
 
@@ -702,6 +702,10 @@ class TestOneWriterAtATime:
     def test_two_tune_reports_into_one_folder_at_once(self, tmp_path: Path) -> None:
         barrier = tmp_path / "barrier"
         barrier.mkdir()
+        default = (ROOT / "examples" / "default.toml").read_text()
+        assert 'name = "ur5-table"' in default
+        for tag in ("A", "B"):  # two problems differing in their name only: every file tells its writer
+            (tmp_path / f"{tag}.toml").write_text(default.replace('name = "ur5-table"', f'name = "run-{tag}"'))
         procs = [subprocess.Popen([sys.executable, "-c", self._FORCED, tag, str(barrier)], stdout=subprocess.PIPE,
                                   stderr=subprocess.PIPE, text=True, env=_env(LYAPFORCE_CACHE="off"), cwd=tmp_path)
                  for tag in ("A", "B")]
@@ -714,7 +718,7 @@ class TestOneWriterAtATime:
         writers = set()
         for n, data in final.items():
             who = [t for t in ("A", "B") if (barrier / f"{t}-{n}").read_bytes() == data]
-            assert len(who) == 1, n  # the two runs' files differ (time stamps), so each file has one writer
+            assert len(who) == 1, n  # the two runs' files differ (the problem's name), so each has one writer
             writers.add(who[0])
         assert writers == {"B"}, writers  # one run's HTML, PDF and JSON (B waited, then renamed), never a mix
 
