@@ -130,7 +130,7 @@ def test_tune_with_report_says_where_the_simulations_are(tmp_path, monkeypatch):
     monkeypatch.setattr(wording, "first_block_text",
                         lambda job, report=None: ["verdict: CERTIFIED: every answer below holds",
                                                   f'  what each answer covers: "What this covers" in {report}#covers'])
-    monkeypatch.setattr(wording, "first_block", lambda job: {"ok": True})
+    monkeypatch.setattr(wording, "first_block", lambda job: {"ok": True, "met": True})
 
     monkeypatch.setattr(tune_cli, "write_tune_report", fake_report)
     res = runner.invoke(app, ["tune", str(POINT), "--report", str(out), "-q"])

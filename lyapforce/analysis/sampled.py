@@ -593,6 +593,9 @@ def spectral_radius(
         Unit normal n.
     sensor : SensorSpec, optional
         Filter and delay of the force signal.
+    loop : DigitalLoop, optional
+        The whole digital loop (sensor chain and computation delay,
+        :class:`lyapforce.analysis.digital_loop.DigitalLoop`), as in :func:`discrete_closed_loop`.
 
     Returns
     -------
@@ -740,6 +743,9 @@ def sampled_verdict(
         Plane normal; default the environment's or ``(0, 0, 1)``.
     sensor : SensorSpec, optional
         Force sensor filter and delay in the loop (:func:`discrete_closed_loop`).
+    loop : DigitalLoop, optional
+        The whole digital loop (sensor chain and computation delay,
+        :class:`lyapforce.analysis.digital_loop.DigitalLoop`), as in :func:`discrete_closed_loop`.
 
     Returns
     -------

@@ -616,15 +616,37 @@ def _window_bound(slack: sp.Expr) -> tuple[str, sp.Expr]:
 
 # --------------------------------------------------------------------------- the control laws
 def law_11_of(S: SimpleNamespace) -> sp.Matrix:
-    """The input (11) ``ũ = −k_D ẋ + k_P (x_d − x) + k_F (f_d − f) + k_I w``, ``w = ∫(f_d − f)``,
-    in the vectors of ``S`` (``xdot``, ``x``, ``x_d``, ``f``, ``f_d``, ``w``: any dimension m)."""
+    """The input (11) ``ũ = −k_D ẋ + k_P (x_d − x) + k_F (f_d − f) + k_I w``, ``w = ∫(f_d − f)``.
+
+    Parameters
+    ----------
+    S : SimpleNamespace
+        The gains ``kp, kd, kf, ki`` and the vectors ``xdot, x, x_d, f, f_d, w``, any dimension m.
+
+    Returns
+    -------
+    sympy.Matrix
+        ũ, m × 1.
+    """
     return -S.kd * S.xdot + S.kp * (S.x_d - S.x) + S.kf * (S.f_d - S.f) + S.ki * S.w
 
 
 def law_16_of(S: SimpleNamespace) -> sp.Matrix:
-    """The parallel law (16) ``u = ũ + g + f_d`` (gravity compensation, force feed-forward) in
-    the vectors of ``S``, any dimension m (:mod:`lyapforce.derivation.general` uses m = 6).
-    Written out term by term, so that the proof ``16_is_11`` compares two statements."""
+    """The parallel law (16) ``u = ũ + g + f_d`` (gravity compensation, force feed-forward).
+
+    Written out term by term, so that the proof ``16_is_11`` compares two statements;
+    :mod:`lyapforce.derivation.general` uses it at m = 6.
+
+    Parameters
+    ----------
+    S : SimpleNamespace
+        As for :func:`law_11_of`, with ``g`` as well.
+
+    Returns
+    -------
+    sympy.Matrix
+        u, m × 1.
+    """
     return -S.kd * S.xdot + S.kp * (S.x_d - S.x) + S.g + S.f_d + S.kf * (S.f_d - S.f) + S.ki * S.w
 
 
