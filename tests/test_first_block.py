@@ -59,10 +59,11 @@ def test_first_block_when_one_line_fails():
 
 
 def test_a_failing_required_answer_makes_the_job_not_met(default_job):
-    """A force limit the runs exceed is a requirement the problem sets: the job is not met."""
+    """A force limit the runs exceed (10.5 N, just above f_d = 10 N) is a requirement the
+    problem sets: the job is not met."""
     assert first_block(default_job)["met"]
     strict = replace(default_job, problem=replace(
-        default_job.problem, design=replace(default_job.problem.design, max_force=1.0)))
+        default_job.problem, design=replace(default_job.problem.design, max_force=10.5)))
     fb = first_block(strict)
     peak = next(ln for ln in fb["lines"] if ln["question"] == "peak force")
     assert peak["required"] and peak["ok"] is False and peak["mark"] == MARK_FAIL

@@ -498,9 +498,14 @@ def _terminate(tmp_path: Path, args: list[str], wait_children: int) -> tuple[int
         while time.time() - t0 < 150 and p.poll() is None:
             kids = [k.pid for k in proc.children(recursive=True)]
             if len(kids) >= wait_children:
-                time.sleep(2.0)  # working
+                # the workers of the work itself, not a short-lived fork of an earlier stage (the
+                # bound search's branches): still there a second later
+                time.sleep(1.0)
                 kids = [k.pid for k in proc.children(recursive=True)]
-                break
+                if len(kids) >= wait_children:
+                    time.sleep(1.0)  # working
+                    kids = [k.pid for k in proc.children(recursive=True)]
+                    break
             time.sleep(0.2)
         assert p.poll() is None, p.stderr.read().decode()  # type: ignore[union-attr]
         os.kill(p.pid, signal.SIGTERM)

@@ -216,12 +216,17 @@ def _type_schema(tp: Any) -> dict[str, Any]:
 
 
 def _dataclass_schema(cls: type) -> dict[str, Any]:
-    """JSON Schema of ``to_dict`` of a dataclass: every field required, typed from its annotation."""
+    """JSON Schema of ``to_dict`` of a dataclass: typed from the annotations, every field required
+    but those ``to_dict`` leaves out while None (:data:`lyapforce.spec.OMIT_NONE`)."""
     import typing
 
+    from lyapforce.spec import OMIT_NONE
+
     hints = typing.get_type_hints(cls)
-    props = {f.name: _type_schema(hints[f.name]) for f in dataclasses.fields(cls)}
-    return {"type": "object", "properties": props, "required": sorted(props)}
+    fields = dataclasses.fields(cls)
+    props = {f.name: _type_schema(hints[f.name]) for f in fields}
+    required = sorted(f.name for f in fields if not f.metadata.get(OMIT_NONE))
+    return {"type": "object", "properties": props, "required": required}
 
 
 def _with_scope(schema: dict[str, Any], scope: dict[str, Any] | None, **extra: Any) -> dict[str, Any]:
