@@ -1,9 +1,10 @@
 """The layer contract (pyproject's ``[tool.importlinter]``) holds, and it can fail.
 
-``lint-imports`` (import-linter, on grimp's import graph) checks three contracts: the layers
+``lint-imports`` (import-linter, on grimp's import graph) checks four contracts: the layers
 from the CLI down to the shared vocabulary, that the computing layers import nothing that
-draws (report, CLI, figures, sentences, matplotlib, jinja2, typst, typer), and that no two
-modules of any package import each other in a circle. Function-level and ``TYPE_CHECKING``
+draws (report, CLI, figures, sentences, matplotlib, jinja2, typst, typer), that no two
+modules of any package import each other in a circle, and that the CLI's commands import
+none of each other (what two share lives in ``cli._common`` or ``cli._shared``). Function-level and ``TYPE_CHECKING``
 imports count. The refuting tests copy the package into a temporary folder, add one wrong
 import there and require the contract to break, naming it.
 """
@@ -44,7 +45,7 @@ def package_copy(tmp_path: Path) -> Path:
 def test_the_layer_contract_holds_on_the_package() -> None:
     out = _lint(ROOT)
     assert out.returncode == 0, out.stdout + out.stderr
-    assert "3 kept, 0 broken" in out.stdout
+    assert "4 kept, 0 broken" in out.stdout
 
 
 def test_the_contract_runs_on_a_copy(package_copy: Path) -> None:
@@ -78,6 +79,17 @@ def test_an_import_circle_breaks_the_contract(package_copy: Path) -> None:
     out = _lint(package_copy)
     assert out.returncode != 0
     assert "No import cycles" in out.stdout and "BROKEN" in out.stdout
+
+
+def test_a_command_importing_another_breaks_the_contract(package_copy: Path) -> None:
+    """check borrowing a helper of tune (as it did for the region line) makes them dependent."""
+    check = package_copy / "lyapforce" / "cli" / "check.py"
+    check.write_text(check.read_text() + "\n\ndef _borrowed():\n    from lyapforce.cli.tune import render_tune\n"
+                     "    return render_tune\n")
+    out = _lint(package_copy)
+    assert out.returncode != 0
+    assert "commands import none of each other" in out.stdout and "BROKEN" in out.stdout
+    assert "lyapforce.cli.check -> lyapforce.cli.tune" in out.stdout
 
 
 @flag_group

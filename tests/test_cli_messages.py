@@ -65,7 +65,7 @@ def test_controller_value_from_the_file_is_named_by_its_field(tmp_path):
     assert res.exit_code == 2
     assert "controller.integral_limit" in res.output and "--integral" not in res.output
     # the flag then supplies the missing limit
-    from lyapforce.cli.simulate import controller_overrides
+    from lyapforce.cli._shared import controller_overrides
 
     assert controller_overrides(load_problem(POINT), "clamped", 5.0, None, None).controller.integral_limit == 5.0
 

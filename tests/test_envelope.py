@@ -864,7 +864,8 @@ def test_library_runs_check_the_sensor_at_an_overridden_period(tmp_path):
 
 # --------------------------------------------------------------------------- tune's requirement text
 def test_tune_text_and_json_state_the_requirement_and_both_sets_of_limits():
-    from lyapforce.cli.tune import render_tune, tune_json
+    from lyapforce.cli.tune import render_tune
+    from lyapforce.export.design_json import tune_json
     from lyapforce.gains.requirement import EnvelopeRequirement
     from lyapforce.gains.workflow import design
     from lyapforce.spec import Range, load_problem

@@ -877,7 +877,7 @@ class TestAtomicOutput:
         import lyapforce.export.report_json
         import lyapforce.job
         import lyapforce.report
-        from lyapforce.cli.tune import write_job_folder
+        from lyapforce.cli._shared import write_job_folder
 
         # cheap stand-ins for the renderers: the unit, not the rendering, is under test
         monkeypatch.setattr(lyapforce.report, "report_figures", lambda job: [])

@@ -69,6 +69,7 @@ __all__ = [
     "check",
     "check_many",
     "verify_certificate",
+    "robustness_rho",
     "certificate_failures",
     "build_certificate",
     "jacobi_scaled",
@@ -1044,3 +1045,23 @@ def certified_region(grid: GainGrid, bounds: PlantBounds) -> CertifiedRegion:
         robustness=np.array(res.robustness),
         bounds=bounds,
     )
+
+
+def robustness_rho(res: Any) -> float:
+    """The ρ at which a check's robustness factor γ* is attained: ρ_42, the window's lower end, 1/s.
+
+    γ* (:class:`~lyapforce.analysis.conditions.Margins`) is a supremum over ρ, not a value at the ρ the
+    check used: as λ_M and Φ grow towards γ* times their values, the window of (41)-(43) shrinks
+    to its lower end ρ_42, which does not depend on them.
+
+    Parameters
+    ----------
+    res : CheckResult
+        The check (:func:`lyapforce.analysis.conditions.check`).
+
+    Returns
+    -------
+    float
+    """
+    g, b = res.gains, res.bounds
+    return float(closedloop.rho_window_ends(g.kp, g.kd, g.kf, g.ki, b.lambda_max, b.phi)[0])

@@ -21,6 +21,7 @@ from typing import Annotated, Any, TypeVar
 import numpy as np
 import typer
 
+from lyapforce.analysis.conditions import robustness_rho
 from lyapforce.errors import (
     BoundsCoverageWarning,
     InfeasibleError,
@@ -30,6 +31,7 @@ from lyapforce.errors import (
     SpecError,
     interrupted,
 )
+from lyapforce.export.design_json import design_json
 from lyapforce.runtime import interrupt as _interrupt
 from lyapforce.runtime.io import OutputError, missing_folder
 from lyapforce.runtime.numfmt import fmt, fmt_interval
@@ -759,82 +761,6 @@ def with_flag_groups(fn: F) -> F:
     return wrapper  # type: ignore[return-value]
 
 
-def design_json(run: Any) -> dict[str, Any]:
-    """The provenance keys every command's JSON shares, built from a :class:`~lyapforce.gains.workflow.Design`.
-
-    Keys: ``problem`` (its name), ``bounds`` (:func:`bounds_json`), ``gains``, ``gain_source``,
-    ``rho``, ``certified``, ``scope`` (what the verdict covers, as in ``report.json``:
-    :meth:`lyapforce.status.Scope.document`), ``sample_period_status``, ``sampled``.
-
-    Parameters
-    ----------
-    run : Design
-        The design.
-
-    Returns
-    -------
-    dict
-    """
-    from lyapforce.status import theorem_scope
-
-    return {
-        "problem": run.problem.name,
-        "bounds": bounds_json(run.bounds),
-        "gains": to_dict(run.gains),
-        "gain_source": str(run.source),
-        "rho": run.rho,
-        "certified": run.certified,
-        "scope": theorem_scope(run.bounds.kind, certified=run.certified).document(),
-        "sample_period_status": str(run.sample_period),
-        "sampled": None if run.sampled is None else to_dict(run.sampled),
-        **_six_dof_json(run.bounds, run.gains.kp),
-    }
-
-
-def _six_dof_json(pb: Any, kp: float | None) -> dict[str, Any]:
-    """``{"six_dof": …}`` for a 6-DOF design (coordinates, L, R₀, k_P·L² in N·m/rad), else ``{}``."""
-    coords = getattr(pb.result, "coordinates", None) if pb is not None else None
-    if coords is None:
-        return {}
-    from lyapforce.plant.bounds import six_dof_document
-
-    return {"six_dof": six_dof_document(coords, kp)}
-
-
-def bounds_json(pb: Any) -> dict[str, Any]:
-    """The ``bounds`` block of ``check --json`` and ``tune --json``.
-
-    λ_m, λ_M, Φ in kg and their ``source``; ``kind`` (the same as ``lyapforce bounds --json``)
-    and ``proven`` (whether the kind is given, exact or proven, not an estimate);
-    ``extreme_branches``, the IK branch each of ``lambda_min``, ``lambda_max``, ``phi`` and
-    ``sigma_min_J`` comes from (null where the bounds have no branch: given bounds), and
-    ``branches``, the branches the worst case was taken over.
-
-    Parameters
-    ----------
-    pb : ProblemBounds
-        :func:`lyapforce.gains.workflow.problem_bounds`.
-
-    Returns
-    -------
-    dict
-    """
-    keys = ("lambda_min", "lambda_max", "phi", "sigma_min_J")
-    proof, res = getattr(pb, "proof", None), pb.result
-    if proof is not None and proof.extreme_branches:  # the proof's own extremes, not the sample's
-        where = {k: proof.extreme_branches.get(k) for k in keys}
-        names = [b.branch for b in proof.branches] or [proof.branch]
-    else:
-        ats = {k: None if res is None else getattr(res, f"{k}_at") for k in keys}
-        where = {k: None if at is None else at.branch for k, at in ats.items()}
-        names = [] if res is None else [b.name for b in res.branches]
-    out = {**to_dict(pb.plant), "kind": str(pb.kind), "proven": pb.kind.proved,
-           "extreme_branches": where, "branches": names}
-    if res is not None and getattr(res, "coordinates", None) is not None:  # 6-DOF: x = (p, L·φ), L, R₀
-        out["coordinates"] = res.coordinates
-    return out
-
-
 def gains_text(gains: Gains) -> str:
     """A gain set as the command line prints it: ``k_P = 2000 N/m, k_D = 200 N·s/m, k_F = 1, k_I = 5 1/s``.
 
@@ -1025,28 +951,6 @@ def rho_window_text(interval: tuple[float, float] | None) -> str:
     str
     """
     return fmt_interval(interval, 6, unit="1/s", plain=True)
-
-
-def robustness_rho(res: Any) -> float:
-    """The ρ at which a check's robustness factor γ* is attained: ρ_42, the window's lower end, 1/s.
-
-    γ* (:class:`~lyapforce.analysis.conditions.Margins`) is a supremum over ρ, not a value at the ρ the
-    check used: as λ_M and Φ grow towards γ* times their values, the window of (41)-(43) shrinks
-    to its lower end ρ_42, which does not depend on them.
-
-    Parameters
-    ----------
-    res : CheckResult
-        The check (:func:`lyapforce.analysis.conditions.check`).
-
-    Returns
-    -------
-    float
-    """
-    from lyapforce.analysis.closedloop import rho_window_ends
-
-    g, b = res.gains, res.bounds
-    return float(rho_window_ends(g.kp, g.kd, g.kf, g.ki, b.lambda_max, b.phi)[0])
 
 
 def robustness_text(res: Any) -> str:

@@ -30,7 +30,7 @@ from lyapforce.cli._common import (
     stage,
     with_flag_groups,
 )
-from lyapforce.cli.simulate import force_text, length_text, resolve_gains, simulated_problem
+from lyapforce.cli._shared import force_text, length_text, resolve_gains, simulated_problem
 from lyapforce.runtime.limits import WORKERS_PER_CPU
 from lyapforce.spec import to_dict
 

@@ -17,7 +17,6 @@ from lyapforce.cli._common import (
     JsonFlag,
     Overrides,
     QuietFlag,
-    bounds_json,
     bounds_text,
     coverage_text,
     emit_json,
@@ -29,6 +28,7 @@ from lyapforce.cli._common import (
     robustness_rho,
     robustness_text,
 )
+from lyapforce.export.design_json import bounds_json
 from lyapforce.gains.workflow import problem_bounds
 from lyapforce.presentation.format import gain_flags_text, linearized_verdict_text, prose
 from lyapforce.spec import positive_number, to_dict
@@ -195,7 +195,7 @@ def render_headline(  # noqa: ANN001 - lazily imported types
         The problem file given to ``check`` (for the repair command).
     region : (RegionOfAttraction, float), optional
         The guaranteed region of initial conditions and its e_max, m
-        (:func:`lyapforce.cli.tune.problem_region`), shown when certified.
+        (:func:`lyapforce.gains.region.problem_region`), shown when certified.
     covers : str, optional
         Which arm, box and IK branches the bounds cover (:func:`lyapforce.cli._common.coverage_text`).
 
@@ -211,7 +211,7 @@ def render_headline(  # noqa: ANN001 - lazily imported types
     if covers is not None:
         lines.append(f"  covers: {covers}")
     if res.certified and region is not None:
-        from lyapforce.cli.tune import region_line
+        from lyapforce.cli._shared import region_line
 
         lines.append(region_line(*region))
     if not res.certified:
@@ -309,7 +309,7 @@ def check_command(
     else:
         region = None
         if problem is not None and res.certified:  # the problem file gives the task and e_max
-            from lyapforce.cli.tune import problem_region
+            from lyapforce.gains.region import problem_region
 
             region = problem_region(prob, gains, bounds)
         covers = None if pb is None else coverage_text(pb.result, gains.kp)

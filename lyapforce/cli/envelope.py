@@ -31,7 +31,7 @@ from lyapforce.cli._common import (
     refuse_six_dof,
     rows_text,
 )
-from lyapforce.cli.simulate import controller_overrides, resolve_gains
+from lyapforce.cli._shared import controller_overrides, resolve_gains
 
 __all__ = ["register", "envelope_command"]
 

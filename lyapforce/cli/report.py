@@ -93,7 +93,7 @@ def report_command(
         raise SpecError("--out", "give either a folder (--out DIR) or files (--html FILE, --pdf FILE), not both.")
     folder = None
     if html is None and pdf is None:
-        from lyapforce.cli.tune import check_report_dir
+        from lyapforce.cli._shared import check_report_dir
 
         folder = DEFAULT_REPORT_DIR if out is None else out
         check_report_dir(folder, "--out")
@@ -118,7 +118,7 @@ def report_command(
         command=report_command_line(problem, html, pdf, quick=quick, out=out),
     )
     if folder is not None:
-        from lyapforce.cli.tune import write_job_folder
+        from lyapforce.cli._shared import write_job_folder
 
         paths = write_job_folder(job, folder)
     else:

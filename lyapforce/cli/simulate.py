@@ -8,7 +8,7 @@ given), which override gains tuned for the problem; all three through the one wo
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -21,7 +21,6 @@ from lyapforce.cli._common import (
     Overrides,
     ProblemArg,
     QuietFlag,
-    controller_flag_error,
     design_gains_text,
     design_json,
     emit_json,
@@ -34,57 +33,17 @@ from lyapforce.cli._common import (
     stage,
     with_flag_groups,
 )
-from lyapforce.gains.workflow import GAIN_NAMES, Design, design
-from lyapforce.runtime.numfmt import fmt_below, fmt_vec
-from lyapforce.spec import Gains, Problem
-from lyapforce.tolerances import DISPLAY_FORCE_ATOL, DISPLAY_LENGTH_ATOL
+from lyapforce.cli._shared import (
+    controller_overrides,
+    force_text,
+    length_text,
+    resolve_gains,
+    simulated_problem,
+)
+from lyapforce.runtime.numfmt import fmt_vec
+from lyapforce.spec import Problem
 
-__all__ = ["register", "simulate_command", "resolve_gains", "simulated_problem", "V_NOT_EVALUATED"]
-
-
-def controller_overrides(
-    problem: Problem,
-    integral: str | None,
-    integral_limit: float | None,
-    contact_threshold: float | None,
-    approach_speed: float | None,
-) -> Problem:
-    """The problem with the ``[controller]`` flags applied (validated as the table is).
-
-    Parameters
-    ----------
-    problem : Problem
-        The problem.
-    integral : str or None
-        ``--integral``.
-    integral_limit : float or None
-        ``--integral-limit``, N s.
-    contact_threshold : float or None
-        ``--contact-threshold``, N.
-    approach_speed : float or None
-        ``--approach-speed-limit``, m/s.
-
-    Returns
-    -------
-    Problem
-    """
-    from lyapforce.errors import SpecError
-    from lyapforce.spec import ControllerSpec
-
-    c = problem.controller
-    given = {
-        "integral": integral, "integral_limit": integral_limit,
-        "contact_threshold": contact_threshold, "approach_speed_limit": approach_speed,
-    }
-    given = {k: v for k, v in given.items() if v is not None}
-    if not given:
-        return problem
-    base = {f: getattr(c, f) for f in ("integral", "integral_limit", "contact_threshold",
-                                        "approach_speed_limit")}
-    try:
-        return replace(problem, controller=ControllerSpec(**{**base, **given}))
-    except SpecError as exc:  # name the flag when the value came from one
-        raise controller_flag_error(exc, given) from None
+__all__ = ["register", "simulate_command", "V_NOT_EVALUATED"]
 
 
 #: The sensor flags and the ``[sensor]`` keys they stand for.
@@ -153,70 +112,11 @@ def sensor_overrides(
     return spec
 
 
-def resolve_gains(problem: Problem, flags: Overrides, *, show_progress: bool | None = None) -> Design:
-    """The design a run uses (:func:`lyapforce.gains.workflow.design`): flags > ``[gains]`` > tuned.
-
-    A partial set of flags replaces only the gains given; the others are the problem's
-    ``[gains]`` or the tuned ones, exactly as ``lyapforce tune`` prints them.
-
-    Parameters
-    ----------
-    problem : Problem
-        The problem.
-    flags : Overrides
-        The command line's flags (its gains are used here).
-    show_progress : bool, optional
-        Progress bar of the bounds computation.
-
-    Returns
-    -------
-    Design
-    """
-    given = flags.gains()
-    gains = Gains(**given) if len(given) == len(GAIN_NAMES) else (given or None)
-    return design(problem, gains, show_progress=show_progress)
-
-
-def simulated_problem(problem: Problem, quiet: bool) -> Problem:
-    """The problem as the simulator runs it (:func:`lyapforce.simulation.simulate.simulation_problem`).
-
-    What was put in place (e.g. the analytic point model for a problem without a robot) is
-    said on stderr as one ``note:`` line, unless ``quiet``.
-
-    Parameters
-    ----------
-    problem : Problem
-        The problem.
-    quiet : bool
-        No note.
-
-    Returns
-    -------
-    Problem
-    """
-    from lyapforce.simulation.simulate import simulation_problem
-
-    prob, note = simulation_problem(problem)
-    if note and not quiet:
-        typer.echo(f"note: {note}", err=True)
-    return prob
-
-
 #: Why V of (29) was not followed along a run (the metric is None).
 V_NOT_EVALUATED = (
     "not evaluated: V (29) is the proof's function only for certified gains, the paper's law, "
     "a continuous-time controller and contact throughout"
 )
-
-
-def length_text(value: float | None) -> str:
-    """A length in m; at most DISPLAY_LENGTH_ATOL (integrator noise) it prints as 0, saying so."""
-    return fmt_below(value, DISPLAY_LENGTH_ATOL, 4, unit="m", plain=True)
-
-
-def force_text(value: float | None) -> str:
-    """A force in N; at most DISPLAY_FORCE_ATOL it prints as 0, saying so."""
-    return fmt_below(value, DISPLAY_FORCE_ATOL, 4, unit="N", plain=True)
 
 
 def _vec(v: Any) -> str:

@@ -24,7 +24,6 @@ from lyapforce.cli._common import (
     QuietFlag,
     bounds_text,
     coverage_text,
-    design_json,
     emit_json,
     guarded,
     num,
@@ -34,18 +33,17 @@ from lyapforce.cli._common import (
     solver_lines,
     stage,
 )
+from lyapforce.cli._shared import REPORT_JSON, check_report_dir, region_line, write_job_folder
 from lyapforce.errors import SolverInaccurateWarning
+from lyapforce.export.design_json import tune_json
+from lyapforce.gains.region import guaranteed_region
 from lyapforce.gains.workflow import Design, design, problem_bounds
-from lyapforce.presentation.format import guaranteed_region_text, sampled_verdict_text
-from lyapforce.spec import to_dict
-from lyapforce.status import LINEAR_SEARCH_ANY_SPD, BoundsKind, SamplePeriodStatus, theorem_scope
+from lyapforce.presentation.format import sampled_verdict_text
+from lyapforce.status import BoundsKind, SamplePeriodStatus, theorem_scope
 
-__all__ = ["register", "render_tune", "render_headline", "guaranteed_region", "problem_region", "region_line",
-           "render_simulations", "tune_command", "tune_json", "write_tune_report", "write_job_folder",
-           "check_report_dir", "REPORT_JSON"]
+__all__ = ["register", "render_tune", "render_headline", "render_simulations", "tune_command",
+           "write_tune_report"]
 
-#: File name of the machine-readable job result written beside the HTML and PDF reports.
-REPORT_JSON = "report.json"
 
 
 
@@ -96,75 +94,6 @@ def render_headline(run: Design, roa=None, e_max: float | None = None, report: P
         "(peak contact forces, overshoot, contact losses, the envelope): outside what the verdict covers."
     )
     return "\n".join(lines)
-
-
-def region_line(roa, e_max: float | None) -> str:  # noqa: ANN001 - RegionOfAttraction
-    """The headline's line on the guaranteed region of initial errors and speeds (tune, check).
-
-    Parameters
-    ----------
-    roa : RegionOfAttraction
-        :func:`lyapforce.analysis.attraction.region_of_attraction`.
-    e_max : float
-        The error radius over which Φ holds, m.
-
-    Returns
-    -------
-    str
-    """
-    return (
-        f"  guaranteed region (from V (29), ‖e‖ ≤ e_max = {num(e_max)} m): "
-        + guaranteed_region_text(roa, plain=True)
-    )
-
-
-def problem_region(problem, gains, plant):  # noqa: ANN001, ANN201 - Problem, Gains, PlantBounds
-    """The region of attraction of ``gains`` on ``problem`` under ``plant``, or None.
-
-    None when the gains have no ρ window (not certified) under the bounds.
-
-    Parameters
-    ----------
-    problem : Problem
-        Its environment (stiffness range), task and workspace (e_max).
-    gains : Gains
-        The gains.
-    plant : PlantBounds
-        λ_M and Φ, kg.
-
-    Returns
-    -------
-    (RegionOfAttraction, float) or None
-        The region and the e_max (m) it was computed for.
-    """
-    import dataclasses
-
-    from lyapforce.analysis.attraction import region_of_attraction
-    from lyapforce.errors import LyapforceError
-    from lyapforce.spec import Workspace
-
-    ws = problem.workspace
-    e_max = float(next(f.default for f in dataclasses.fields(Workspace) if f.name == "e_max")) if ws is None else float(ws.e_max)
-    try:
-        return region_of_attraction(gains, plant, problem.environment, e_max, task=problem.task), e_max
-    except LyapforceError:
-        return None
-
-
-def guaranteed_region(run: Design):  # noqa: ANN201 - RegionOfAttraction or None
-    """The region of attraction of a certified design, or None (not certified, or no ρ window).
-
-    Parameters
-    ----------
-    run : Design
-        The design.
-
-    Returns
-    -------
-    (RegionOfAttraction, float) or None
-        The region and the e_max (m) it was computed for (:func:`problem_region`).
-    """
-    return problem_region(run.problem, run.gains, run.plant)
 
 
 def render_simulations(job) -> str:  # noqa: ANN001 - JobResult, imported lazily
@@ -303,45 +232,6 @@ def _requirement_lines(run: Design) -> list[str]:
                   f"design(s) tried)"]
 
 
-def requirement_json(run: Design) -> dict | None:
-    """The ``requirement`` object of ``tune --json``: met, narrowed limits, envelope numbers.
-
-    Parameters
-    ----------
-    run : Design
-        The design.
-
-    Returns
-    -------
-    dict or None
-        None when the problem sets neither ``design.max_force`` nor ``design.approach_speed``.
-    """
-    req = run.envelope_requirement
-    if req is None:
-        return None
-    a = req.approach
-    narrowed = {}
-    if run.tuned is not None:
-        for key in ("kp", "kd", "kf", "ki"):
-            mine, used = getattr(run.problem.limits, key), getattr(run.tuned.limits, key)
-            if (used.lo, used.hi) != (mine.lo, mine.hi):
-                narrowed[key] = {"min": used.lo, "max": used.hi}
-    return {
-        "met": req.met,
-        "max_force": req.max_force,
-        "approach_speed": req.approach_speed,
-        "changed_limits": list(req.changed_limits),
-        "narrowed_limits": narrowed,
-        "tries": req.tries,
-        "approach_speed_max": a.speed_max,
-        "approach_status": a.status.value,
-        "peak_force": a.peak_force,
-        "impact_speed": a.impact_speed,
-        "failure": a.failure,
-        "integral": a.integral,
-    }
-
-
 def _bounds_note(kind: BoundsKind) -> list[str]:
     """A warning line when the bounds the certificate rests on are not given or proved."""
     if kind.proved:
@@ -408,107 +298,6 @@ def tune_command(
         )
         if not first_block(job)["met"]:
             raise typer.Exit(EXIT_NOT_MET)  # a required answer of the first block fails: "not met"
-
-
-def tune_json(run: Design) -> dict:
-    """The JSON document of ``lyapforce tune --json`` for a tuned design.
-
-    The keys of :func:`lyapforce.cli._common.design_json` (``bounds.kind`` says how the
-    bounds were obtained), then the design's own: rates, margins, limits, objective, solver
-    statistics and the certificate checks.
-
-    Parameters
-    ----------
-    run : Design
-        The design (``run.tuned`` set).
-
-    Returns
-    -------
-    dict
-    """
-    r = run.tuned
-    assert r is not None, "tune_json shows a tuned design"
-    return {
-        **design_json(run),
-        "decay_rate_scope": LINEAR_SEARCH_ANY_SPD.document(),
-        "force_rate": r.force_rate,
-        "force_rate_max": r.force_rate_max,
-        "margins": to_dict(r.check.margins),
-        "decay_rate": to_dict(r.decay_rate),
-        "active_limits": list(r.active_limits),
-        "objective": r.objective,
-        "robustness_required": r.robustness_required,
-        "stats": to_dict(r.stats),
-        "inaccurate": r.inaccurate,
-        "check": to_dict(r.check),
-        "robust_check": to_dict(r.robust_check),
-        "limits": to_dict(run.problem.limits),
-        "limits_used": to_dict(r.limits),
-        "requirement": requirement_json(run),
-    }
-
-
-def check_report_dir(path: Path, option: str = "--report") -> None:
-    """Refuse a report folder that cannot be written, before any work is done.
-
-    Parameters
-    ----------
-    path : Path
-        The folder (created later when missing; its parent must exist).
-    option : str
-        The option that named it, for messages.
-
-    Raises
-    ------
-    SpecError
-        A file where the folder should be, a missing parent, or a read-only place.
-    """
-    from lyapforce.errors import SpecError
-
-    if path.exists() and not path.is_dir():
-        raise SpecError(option, f"{str(path)!r} is a file; give a folder for report.html, "
-                                   "report.pdf and report.json.")
-    parent = path if path.exists() else path.parent
-    from lyapforce.runtime.io import OutputError, check_writable, missing_folder
-
-    if not parent.is_dir():
-        raise SpecError(option, missing_folder(parent))
-
-    try:  # a read-only folder fails now, not after the work
-        for name in ("report.html", "report.pdf", REPORT_JSON):
-            check_writable(path / name) if path.is_dir() else check_writable(path, folder=True)
-    except OutputError as exc:
-        raise SpecError(option, str(exc)) from None
-
-
-def write_job_folder(job, out_dir: Path) -> list[Path]:  # noqa: ANN001 - JobResult, imported lazily
-    """Write a main job's ``report.html``, ``report.pdf`` and ``report.json`` to ``out_dir``.
-
-    The one writer of a report folder, for ``lyapforce tune --report DIR`` and
-    ``lyapforce report``.
-
-    Parameters
-    ----------
-    job : JobResult
-        The main job's result.
-    out_dir : Path
-        The folder (created when missing).
-
-    Returns
-    -------
-    list of Path
-        The files written.
-    """
-    import json
-
-    from lyapforce.export.report_json import job_document
-    from lyapforce.report import write_reports
-
-    # The JSON is built first and written with the HTML and PDF as one unit: a failure of
-    # any of the three keeps the old folder's three files as they were.
-    doc = json.dumps(job_document(job), indent=2, allow_nan=False, ensure_ascii=False)
-    files = write_reports(job, out_dir, extra={REPORT_JSON: doc + "\n"})
-    return [files.html, files.pdf, Path(out_dir) / REPORT_JSON]
 
 
 def write_tune_report(

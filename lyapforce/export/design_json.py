@@ -1,0 +1,169 @@
+"""The JSON documents of the commands' ``--json`` outputs, built from a design.
+
+The provenance keys every command shares (:func:`design_json`, with :func:`bounds_json`), and
+``lyapforce tune --json``'s own document (:func:`tune_json`, :func:`requirement_json`). The
+CLI only prints them; the documents are decided here, beside ``report.json``
+(:mod:`lyapforce.export.report_json`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from lyapforce.spec import to_dict
+from lyapforce.status import LINEAR_SEARCH_ANY_SPD
+
+__all__ = ["design_json", "bounds_json", "requirement_json", "tune_json"]
+
+
+def design_json(run: Any) -> dict[str, Any]:
+    """The provenance keys every command's JSON shares, built from a :class:`~lyapforce.gains.workflow.Design`.
+
+    Keys: ``problem`` (its name), ``bounds`` (:func:`bounds_json`), ``gains``, ``gain_source``,
+    ``rho``, ``certified``, ``scope`` (what the verdict covers, as in ``report.json``:
+    :meth:`lyapforce.status.Scope.document`), ``sample_period_status``, ``sampled``.
+
+    Parameters
+    ----------
+    run : Design
+        The design.
+
+    Returns
+    -------
+    dict
+    """
+    from lyapforce.status import theorem_scope
+
+    return {
+        "problem": run.problem.name,
+        "bounds": bounds_json(run.bounds),
+        "gains": to_dict(run.gains),
+        "gain_source": str(run.source),
+        "rho": run.rho,
+        "certified": run.certified,
+        "scope": theorem_scope(run.bounds.kind, certified=run.certified).document(),
+        "sample_period_status": str(run.sample_period),
+        "sampled": None if run.sampled is None else to_dict(run.sampled),
+        **_six_dof_json(run.bounds, run.gains.kp),
+    }
+
+
+def _six_dof_json(pb: Any, kp: float | None) -> dict[str, Any]:
+    """``{"six_dof": …}`` for a 6-DOF design (coordinates, L, R₀, k_P·L² in N·m/rad), else ``{}``."""
+    coords = getattr(pb.result, "coordinates", None) if pb is not None else None
+    if coords is None:
+        return {}
+    from lyapforce.plant.bounds import six_dof_document
+
+    return {"six_dof": six_dof_document(coords, kp)}
+
+
+def bounds_json(pb: Any) -> dict[str, Any]:
+    """The ``bounds`` block of ``check --json`` and ``tune --json``.
+
+    λ_m, λ_M, Φ in kg and their ``source``; ``kind`` (the same as ``lyapforce bounds --json``)
+    and ``proven`` (whether the kind is given, exact or proven, not an estimate);
+    ``extreme_branches``, the IK branch each of ``lambda_min``, ``lambda_max``, ``phi`` and
+    ``sigma_min_J`` comes from (null where the bounds have no branch: given bounds), and
+    ``branches``, the branches the worst case was taken over.
+
+    Parameters
+    ----------
+    pb : ProblemBounds
+        :func:`lyapforce.gains.workflow.problem_bounds`.
+
+    Returns
+    -------
+    dict
+    """
+    keys = ("lambda_min", "lambda_max", "phi", "sigma_min_J")
+    proof, res = getattr(pb, "proof", None), pb.result
+    if proof is not None and proof.extreme_branches:  # the proof's own extremes, not the sample's
+        where = {k: proof.extreme_branches.get(k) for k in keys}
+        names = [b.branch for b in proof.branches] or [proof.branch]
+    else:
+        ats = {k: None if res is None else getattr(res, f"{k}_at") for k in keys}
+        where = {k: None if at is None else at.branch for k, at in ats.items()}
+        names = [] if res is None else [b.name for b in res.branches]
+    out = {**to_dict(pb.plant), "kind": str(pb.kind), "proven": pb.kind.proved,
+           "extreme_branches": where, "branches": names}
+    if res is not None and getattr(res, "coordinates", None) is not None:  # 6-DOF: x = (p, L·φ), L, R₀
+        out["coordinates"] = res.coordinates
+    return out
+
+
+def requirement_json(run: Any) -> dict | None:
+    """The ``requirement`` object of ``tune --json``: met, narrowed limits, envelope numbers.
+
+    Parameters
+    ----------
+    run : Design
+        The design.
+
+    Returns
+    -------
+    dict or None
+        None when the problem sets neither ``design.max_force`` nor ``design.approach_speed``.
+    """
+    req = run.envelope_requirement
+    if req is None:
+        return None
+    a = req.approach
+    narrowed = {}
+    if run.tuned is not None:
+        for key in ("kp", "kd", "kf", "ki"):
+            mine, used = getattr(run.problem.limits, key), getattr(run.tuned.limits, key)
+            if (used.lo, used.hi) != (mine.lo, mine.hi):
+                narrowed[key] = {"min": used.lo, "max": used.hi}
+    return {
+        "met": req.met,
+        "max_force": req.max_force,
+        "approach_speed": req.approach_speed,
+        "changed_limits": list(req.changed_limits),
+        "narrowed_limits": narrowed,
+        "tries": req.tries,
+        "approach_speed_max": a.speed_max,
+        "approach_status": a.status.value,
+        "peak_force": a.peak_force,
+        "impact_speed": a.impact_speed,
+        "failure": a.failure,
+        "integral": a.integral,
+    }
+
+
+def tune_json(run: Any) -> dict:
+    """The JSON document of ``lyapforce tune --json`` for a tuned design.
+
+    The keys of :func:`design_json` (``bounds.kind`` says how the
+    bounds were obtained), then the design's own: rates, margins, limits, objective, solver
+    statistics and the certificate checks.
+
+    Parameters
+    ----------
+    run : Design
+        The design (``run.tuned`` set).
+
+    Returns
+    -------
+    dict
+    """
+    r = run.tuned
+    assert r is not None, "tune_json shows a tuned design"
+    return {
+        **design_json(run),
+        "decay_rate_scope": LINEAR_SEARCH_ANY_SPD.document(),
+        "force_rate": r.force_rate,
+        "force_rate_max": r.force_rate_max,
+        "margins": to_dict(r.check.margins),
+        "decay_rate": to_dict(r.decay_rate),
+        "active_limits": list(r.active_limits),
+        "objective": r.objective,
+        "robustness_required": r.robustness_required,
+        "stats": to_dict(r.stats),
+        "inaccurate": r.inaccurate,
+        "check": to_dict(r.check),
+        "robust_check": to_dict(r.robust_check),
+        "limits": to_dict(run.problem.limits),
+        "limits_used": to_dict(r.limits),
+        "requirement": requirement_json(run),
+    }
