@@ -13,6 +13,9 @@ from enum import StrEnum
 
 __all__ = [
     "EnvelopeStatus",
+    "Controller",
+    "Scenario",
+    "Engine",
 
     "Described",
     "BoundsKind",
@@ -61,6 +64,16 @@ class Described(StrEnum):
         str
         """
         return self.meaning if not self.hint else f"{self.meaning} {self.hint}"
+
+    @classmethod
+    def choices_text(cls) -> str:
+        """Every member with its meaning, ``"a: …; b: …"``, for a flag's help.
+
+        Returns
+        -------
+        str
+        """
+        return "; ".join(f"{m.value}: {m.meaning}" for m in cls)
 
 
 class BoundsKind(Described):
@@ -488,3 +501,33 @@ class EnvelopeStatus(StrEnum):
             "stable over the stiffness range scanned": "the digital loop is stable up to the "
             "stiffest surface scanned.",
         }[self.value]
+
+
+class Controller(Described):
+    """The control law a simulation runs."""
+
+    PAPER = ("paper", "the paper's parallel force/position law (16)")
+    FULL = ("full", "full compensation (9)+(11) of the arm's dynamics")
+
+
+class Scenario(Described):
+    """Where a simulated run starts and what it asks of the loop."""
+
+    CONTACT = ("contact", "from rest on the plane")
+    UNPLANNED = ("unplanned", "from free space, approaching the plane until it meets it")
+    SETPOINT = ("setpoint", "x_d steps along the plane while in contact")
+
+
+class Engine(Described):
+    """Which implementation integrates a simulated run."""
+
+    AUTO = (
+        "auto",
+        "the compiled core when it covers the robot and its kernels are compiled, else the Python loop",
+    )
+    COMPILED = (
+        "compiled",
+        "always the compiled core",
+        "(a robot it does not cover is refused: use engine 'auto' or 'python').",
+    )
+    PYTHON = ("python", "the Python loop (every robot; slower)")

@@ -33,6 +33,7 @@ from lyapforce.cli._common import (
 from lyapforce.cli._shared import force_text, length_text, resolve_gains, simulated_problem
 from lyapforce.runtime.limits import WORKERS_PER_CPU
 from lyapforce.spec import to_dict
+from lyapforce.status import Controller, Scenario
 
 __all__ = ["register", "campaign_command", "print_campaign"]
 
@@ -85,8 +86,10 @@ class CampaignFlags:
         int, typer.Option("--workers", min=0, help=f"Local worker processes (0: run in this process; at "
                           f"most {WORKERS_PER_CPU} per CPU; no more are started than --runs).")
     ] = 2
-    scenario: Annotated[str, typer.Option("--scenario", help="Scenario of every run.")] = "unplanned"
-    controller: Annotated[str, typer.Option("--controller", help="paper or full.")] = "paper"
+    scenario: Annotated[
+        str, typer.Option("--scenario", help="Scenario of every run: " + Scenario.choices_text() + ".")
+    ] = Scenario.UNPLANNED.value
+    controller: Annotated[str, typer.Option("--controller", help=Controller.choices_text() + ".")] = Controller.PAPER.value
     duration: Annotated[float | None, typer.Option("--duration", help="Simulated time of each run, s.")] = None
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the sampled uncertainty (>= 0).")] = 0
 

@@ -42,6 +42,7 @@ from lyapforce.cli._shared import (
 )
 from lyapforce.runtime.numfmt import fmt_vec
 from lyapforce.spec import Problem
+from lyapforce.status import Controller, Scenario
 
 __all__ = ["register", "simulate_command", "V_NOT_EVALUATED"]
 
@@ -173,12 +174,12 @@ class RunFlags:
     """The run: controller, scenario, duration, period, integrator, surface stiffness, noise seed."""
 
     controller: Annotated[
-        str, typer.Option("--controller", help="paper: law (16); full: full compensation (9)+(11).")
-    ] = "paper"
+        str, typer.Option("--controller", help=Controller.choices_text() + ".")
+    ] = Controller.PAPER.value
     scenario: Annotated[
         str,
-        typer.Option("--scenario", help="contact (from rest on the plane), unplanned (from free space), setpoint (x_d steps along the plane)."),
-    ] = "contact"
+        typer.Option("--scenario", help=Scenario.choices_text() + "."),
+    ] = Scenario.CONTACT.value
     duration: Annotated[float | None, typer.Option("--duration", help="Simulated time, s (default: the problem's).")] = None
     sample_period: Annotated[
         float | None, typer.Option("--sample-period", help="Controller period T, s; 0 for continuous time.")

@@ -54,6 +54,7 @@ from lyapforce.simulation.simulate import (
     tangent_basis,
 )
 from lyapforce.spec import Environment, Gains, Problem, SimulationSpec
+from lyapforce.status import Controller, Scenario
 
 __all__ = [
     "CampaignOptions",
@@ -367,8 +368,8 @@ def run_sample(
     sample: CampaignSample,
     *,
     rho: float | None = None,
-    scenario: str = "unplanned",
-    controller: str = "paper",
+    scenario: str = Scenario.UNPLANNED,
+    controller: str = Controller.PAPER,
     duration: float | None = None,
     sample_period: float | None = None,
 ) -> CampaignRun:
@@ -554,8 +555,8 @@ class CampaignOptions:
     scheduler: str | None = None
     workers: int = 2
     seed: int = 0
-    scenario: str = "unplanned"
-    controller: str = "paper"
+    scenario: str = Scenario.UNPLANNED
+    controller: str = Controller.PAPER
     duration: float | None = None
     sample_period: float | None = None
     uncertainty: Uncertainty | None = None

@@ -68,6 +68,7 @@ from lyapforce.plant.robots import Robot
 from lyapforce.runtime.limits import check_simulation
 from lyapforce.runtime.options import merged_options
 from lyapforce.spec import Gains, Problem, RobotSpec, SensorSpec, check_delay_within_run, to_dict
+from lyapforce.status import Controller, Engine, Scenario
 
 __all__ = [
     "CONTROLLERS",
@@ -88,15 +89,16 @@ __all__ = [
     "python_only_reason",
 ]
 
-#: Controllers: the paper's law (16) and full compensation (9)+(11).
-CONTROLLERS = ("paper", "full")
-#: Scenarios, see :func:`simulate`.
-SCENARIOS = ("contact", "unplanned", "setpoint")
+#: Controllers: the paper's law (16) and full compensation (9)+(11) (:class:`~lyapforce.status.Controller`).
+CONTROLLERS = tuple(Controller)
+#: Scenarios, see :func:`simulate` (:class:`~lyapforce.status.Scenario`).
+SCENARIOS = tuple(Scenario)
 #: Fixed-step integrators of the plant.
 INTEGRATORS = ("rk4", "semi-implicit")
 #: Simulation engines: the compiled core (:mod:`lyapforce.simulation.fastsim`) when it covers the
-#: robot and its kernels are compiled ("auto"), always it ("compiled"), or the Python loop.
-ENGINES = ("auto", "compiled", "python")
+#: robot and its kernels are compiled ("auto"), always it ("compiled"), or the Python loop
+#: (:class:`~lyapforce.status.Engine`).
+ENGINES = tuple(Engine)
 
 #: Integration step of continuous-time runs (``sample_period = 0``) when none is given, s.
 DEFAULT_CONTINUOUS_STEP = 5.0e-4
