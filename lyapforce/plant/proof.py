@@ -1272,61 +1272,104 @@ def proven_bounds(
     """
     _opts = merged_options(ProofSettings, options, settings, owner='proven_bounds')
     tol, max_boxes, time_limit, run_sampled = _opts.tol, _opts.max_boxes, _opts.time_limit, _opts.run_sampled
-    workers,  = _opts.workers,
     t0 = time.perf_counter()
-    check_budget(tol, time_limit, max_boxes)
+    ws, xi, ball_inside = _validated_inputs(workspace, branch, e_max, x_inf, tol, time_limit, max_boxes)
     tol = _check_tol(tol)
+    if ws.branch == WORST and isinstance(robot, PinocchioRobot):
+        return _worst_over_branches(
+            robot, ws, em=ws.e_max, x_inf=x_inf, tol=tol, max_boxes=max_boxes, t0=t0,
+            time_limit=float(time_limit), run_sampled=run_sampled, workers=_opts.workers,
+        )
+    plant = _plant_for(robot, ws)
+    s = _Search(robot=robot, plant=plant, ws=ws, tol=tol, t0=t0, x_inf=xi, ball_inside=ball_inside)
+    _seed_attained(s, sampled, run_sampled, attained)
+    done = _branch_and_bound(s, max_boxes, float(time_limit))
+    return _assemble(s, done)
+
+
+# --------------------------------------------------------------------------- the steps of proven_bounds
+def _validated_inputs(
+    workspace: Workspace, branch: str | None, e_max: float | None, x_inf: Sequence[float] | None,
+    tol: float, time_limit: float, max_boxes: int,
+) -> tuple[Workspace, Vec3 | None, bool | None]:
+    """Step 1 of :func:`proven_bounds`: the budget, the box (with ``branch`` and ``e_max`` set) and ``x_inf``.
+
+    Returns the box to prove over, ``x_inf`` as a tuple (or None) and whether the error ball
+    lies inside the box (None without ``x_inf``; a ball leaving the box is refused).
+    """
+    check_budget(tol, time_limit, max_boxes)
     if not isinstance(workspace, Workspace):
         raise SpecError("workspace", f"expected a Workspace, got {type(workspace).__name__}.")
     br = workspace.branch if branch is None else str(branch)
     em = workspace.e_max if e_max is None else float(e_max)
     ws = dataclasses.replace(workspace, branch=br, e_max=em)
+    if x_inf is None:
+        return ws, None, None
+    xv = np.asarray(x_inf, dtype=float)
+    if xv.shape != (3,) or not np.all(np.isfinite(xv)):
+        raise SpecError("x_inf", f"expected three finite coordinates (m), got {x_inf!r}.")
+    xi: Vec3 = tuple(float(v) for v in xv)  # type: ignore[assignment]
+    ball_inside = ws.ball_overshoot(xi) <= 0.0
+    if not ball_inside:
+        raise SpecError(
+            "x_inf",
+            f"the error ball ‖x − x∞‖ ≤ e_max = {em:g} m around x∞ = {list(xi)} m leaves "
+            f"the box {list(ws.lower)} .. {list(ws.upper)} m, so bounds over the box do not cover "
+            "the motion; enlarge the box or lower e_max.",
+        )
+    return ws, xi, ball_inside
+
+
+def _plant_for(robot: Robot, ws: Workspace) -> _ChainPlant | _PointPlant:
+    """Step 2: the searched plant for one branch (``ws.branch``) — joint boxes, or boxes of W for the point model."""
     lo = np.asarray(ws.lower, dtype=float)
     hi = np.asarray(ws.upper, dtype=float)
-    ball_inside: bool | None = None
-    xi: Vec3 | None = None
-    if x_inf is not None:
-        xv = np.asarray(x_inf, dtype=float)
-        if xv.shape != (3,) or not np.all(np.isfinite(xv)):
-            raise SpecError("x_inf", f"expected three finite coordinates (m), got {x_inf!r}.")
-        xi = tuple(float(v) for v in xv)  # type: ignore[assignment]
-        ball_inside = ws.ball_overshoot(xi) <= 0.0
-        if not ball_inside:
-            raise SpecError(
-                "x_inf",
-                f"the error ball ‖x − x∞‖ ≤ e_max = {em:g} m around x∞ = {list(xi)} m leaves "
-                f"the box {list(ws.lower)} .. {list(ws.upper)} m, so bounds over the box do not cover "
-                "the motion; enlarge the box or lower e_max.",
-            )
-
-    if br == WORST and isinstance(robot, PinocchioRobot):
-        return _worst_over_branches(
-            robot, ws, em=em, x_inf=x_inf, tol=tol, max_boxes=max_boxes, t0=t0,
-            time_limit=float(time_limit), run_sampled=run_sampled, workers=workers,
-        )
     if isinstance(robot, PointRobot):
-        plant: _ChainPlant | _PointPlant = _PointPlant(robot, lo, hi)
-    elif isinstance(robot, PinocchioRobot):
-        plant = _ChainPlant(robot, br, lo, hi)
-    else:
-        raise RobotModelError(
-            f"proven bounds need a Pinocchio model or the point model, got {type(robot).__name__}."
-        )
+        return _PointPlant(robot, lo, hi)
+    if isinstance(robot, PinocchioRobot):
+        return _ChainPlant(robot, ws.branch, lo, hi)
+    raise RobotModelError(
+        f"proven bounds need a Pinocchio model or the point model, got {type(robot).__name__}."
+    )
 
-    notes: list[str] = []
-    # ``att`` is what the stopping rule counts as attained (``attained`` included); ``own`` is
-    # what this branch itself attained (its sampled estimate and box centres), which the
-    # result reports with its gaps.
-    att, own = _Attained(), _Attained()
+
+@dataclass(eq=False)
+class _Search:
+    """One branch's branch-and-bound: what it searches and what it has found so far.
+
+    ``att`` is what the stopping rule counts as attained (``attained`` included); ``own`` is
+    what this branch itself attained (its sampled estimate and box centres), which the
+    result reports with its gaps. ``count`` is the number of boxes evaluated.
+    """
+
+    robot: Robot
+    plant: _ChainPlant | _PointPlant
+    ws: Workspace
+    tol: float
+    t0: float
+    x_inf: Vec3 | None
+    ball_inside: bool | None
+    att: _Attained = field(default_factory=lambda: _Attained())
+    own: _Attained = field(default_factory=lambda: _Attained())
+    sampled: BoundsResult | None = None
+    notes: list[str] = field(default_factory=list)
+    count: int = 0
+
+
+def _seed_attained(
+    s: _Search, sampled: BoundsResult | None, run_sampled: bool, attained: Sequence[float] | None
+) -> None:
+    """Step 3: the values attained before the search — the sampled estimate's and ``attained``."""
     if sampled is None and run_sampled:
         try:
-            sampled = compute_bounds(robot, ws, show_progress=False)
+            sampled = compute_bounds(s.robot, s.ws, show_progress=False)
         except SingularWorkspaceError as exc:
-            notes.append(f"the sampled estimate refused the box ({exc}); compared with box centres only")
+            s.notes.append(f"the sampled estimate refused the box ({exc}); compared with box centres only")
             sampled = None
+    s.sampled = sampled
     if sampled is not None:
         # raw attained values (before any safety factor), φ per unit error
-        s_em = sampled.workspace.e_max if sampled.workspace is not None else em
+        s_em = sampled.workspace.e_max if sampled.workspace is not None else s.ws.e_max
         sf = sampled.safety_factor
         seen = (
             sampled.lambda_min_at.value if sampled.lambda_min_at is not None
@@ -1335,146 +1378,162 @@ def proven_bounds(
             (sampled.phi_at.value if sampled.phi_at is not None else sampled.phi / sf) / s_em,
             sampled.sigma_min_J if sampled.sigma_min_J is not None else math.inf,
         )
-        att.update(*seen)
-        own.update(*seen)
-
+        s.att.update(*seen)
+        s.own.update(*seen)
     if attained is not None:
         floor = [float(v) for v in attained]
         if len(floor) != 4 or not all(math.isfinite(v) and v > 0 for v in floor):
             raise SpecError("attained", f"expected four finite values > 0, got {attained!r}.")
-        att.update(*floor)
+        s.att.update(*floor)
 
-    deadline = t0 + float(time_limit)
+
+def _attain(s: _Search, b: _Box) -> None:
+    """Record the plant's values at the box centre (as attained when it lies in the workspace).
+
+    φ at the centre (a 1 ms floating-point search) is left to :func:`_attain_phi`, which is
+    called only when the box's φ bound exceeds the attained φ: otherwise the centre's φ
+    (at most the bound) could not raise it.
+    """
+    q, _x, inside = s.plant.centre(b.lo, b.hi)
+    try:
+        J, _Ji, Bf, dB, _ = s.robot._point_data(q)
+    except np.linalg.LinAlgError:
+        return
+    b.dB_centre = dB
+    if inside:
+        w = np.linalg.eigvalsh(Bf)
+        sg = float(np.linalg.svd(J, compute_uv=False)[-1])
+        b.sigma_centre = sg
+        b.centre_inside = True
+        s.att.update(float(w[0]), float(w[-1]), 0.0, sg)
+        s.own.update(float(w[0]), float(w[-1]), 0.0, sg)
+
+
+def _attain_phi(s: _Search, b: _Box) -> float:
+    """φ at the box centre (computed once), recorded as attained when the centre is in W."""
+    if math.isnan(b.phi_centre) and b.dB_centre is not None:
+        if b.phi_dir is None:
+            ph, e = phi_unit(b.dB_centre)
+            b.phi_centre, b.phi_dir = float(ph[0]), e[0]
+        else:  # ascent from the parent's maximising direction: ~15x cheaper
+            b.phi_centre, b.phi_dir = _phi_ascent(b.dB_centre, b.phi_dir)
+        if b.centre_inside:
+            s.att.phi = max(s.att.phi, b.phi_centre)
+            s.own.phi = max(s.own.phi, b.phi_centre)
+    return b.phi_centre
+
+
+def _evaluate(s: _Search, b: _Box) -> bool:
+    """Bound the box; False when it certainly misses the workspace."""
+    att, tol = s.att, s.tol
+    s.count += 1
+    if not b.maps_inside:
+        # (inside a box whose whole image lies in W, the contraction has nothing to cut)
+        shrunk = s.plant.contract(b.lo, b.hi)
+        if shrunk is None:
+            return False
+        b.lo, b.hi = shrunk
+    enc = s.plant.enclose(b.lo, b.hi)
+    if isinstance(enc, str):
+        return False
+    b.enc = enc
+    _attain(s, b)
+    if enc is None:
+        _sigma_check(s, b)
+        return True
+    if enc.B_mv is not None:
+        b.lam_min, b.lam_max = _eig_bounds_mv(enc.B, *enc.B_mv)
+    else:
+        b.lam_min, b.lam_max = _eig_bounds(enc.B)
+    b.sigma = _sigma_min_lb_mv(enc.J, *enc.J_mv) if enc.J_mv is not None else _sigma_min_lb(enc.J)
+    _sigma_check(s, b)
+    # The sharper (costlier) bounds only where they can finish the box: a box whose
+    # σ_min(J) is not proved positive, or whose λ bounds stay outside the tolerance, is
+    # split anyway, and keeps the direct bounds (valid, only looser).
+    if b.sigma > 0.0 and enc.pencil is not None and enc.B_mv is not None:
+        targets = (att.lam_min * (1.0 - tol), att.lam_max * (1.0 + tol))
+        b.lam_min, b.lam_max = _pencil_bounds(enc.pencil, b.lam_min, b.lam_max, enc.B_mv[0], targets)
+    b.phi = _phi_frobenius(enc.D)
+    if b.phi > att.phi:
+        _attain_phi(s, b)
+    target = att.phi * (1.0 + tol) if att.phi > 0 else 0.0
+    if b.phi <= target or not att.known or b.sigma <= 0.0:
+        return True
+    if max(
+        (att.lam_min - b.lam_min) / att.lam_min,
+        (b.lam_max - att.lam_max) / att.lam_max,
+        (att.sigma - b.sigma) / att.sigma,
+    ) > tol:
+        return True
+    guide = _attain_phi(s, b)
+    if not math.isfinite(guide):
+        guide = _phi_mid(enc.D)
+    b.phi = min(b.phi, _phi_ub(enc.D, target, guide, enc.D_mv))
+    return True
+
+
+def _sigma_check(s: _Search, b: _Box) -> None:
+    """Refuse a box that reaches into W where σ_min(J) is below the threshold, unproved positive."""
+    # A box that reaches into the workspace at a point where σ_min(J) is below the
+    # threshold every bound of lyapforce refuses (and whose proven lower bound is not
+    # positive) touches or nears a singularity: refuse the box rather than search on.
+    if (b.enc is None or b.sigma <= 0.0) and b.sigma_centre < tol_mod.SIGMA_MIN_J_THRESHOLD:
+        raise _refuse_singular(s, b)
+
+
+def _split(plant: _ChainPlant | _PointPlant, b: _Box) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The two halves ``(lo1, hi1, lo2, hi2)`` of ``b``, cut across the plant's chosen coordinate."""
+    k = int(np.argmax(plant.split_weights(b.enc, b.lo, b.hi)))
+    mid = 0.5 * (b.lo[k] + b.hi[k])
+    hi1 = b.hi.copy()
+    hi1[k] = mid
+    lo2 = b.lo.copy()
+    lo2[k] = mid
+    return b.lo.copy(), hi1, lo2, b.hi.copy()
+
+
+def _partial(s: _Search, boxes: list[_Box]) -> ProvenBounds | None:
+    """The valid bounds over ``boxes`` when a budget ends the search (None if some box is unbounded)."""
+    if not boxes or any(b.enc is None for b in boxes) or not s.att.known:
+        return None
+    return _assemble(s, boxes)
+
+
+def _refuse_singular(s: _Search, b: _Box) -> ProofSingularError:
+    """The error for a box where σ_min(J) cannot be bounded away from 0, naming its centre."""
+    q, x, _ = s.plant.centre(b.lo, b.hi)
+    try:
+        sv = float(np.linalg.svd(s.robot.jacobian(q), compute_uv=False)[-1])
+    except Exception:  # noqa: BLE001 - only for the message
+        sv = float("nan")
+    return ProofSingularError(
+        f"{s.robot.name}: sigma_min(J) could not be bounded away from 0 near x = {_fmt(x)} m, "
+        f"q = {_fmt(q)} (sigma_min(J) = {sv:.3g} m/rad there, proven lower bound "
+        f"{b.sigma:.3g}): the box touches or nears a singularity, where B(x) is unbounded. "
+        "Shrink the box or move it away from that point.",
+        x=tuple(float(v) for v in x),  # type: ignore[arg-type]
+        q=tuple(float(v) for v in q),  # type: ignore[arg-type]
+        sigma=sv,
+    )
+
+
+def _branch_and_bound(s: _Search, max_boxes: int, time_limit: float) -> list[_Box]:
+    """Step 4: bisect, worst first, until every box is within ``tol``; the finished boxes.
+
+    Raises :class:`ProofBudgetError` (with the partial bounds) when a budget or the smallest
+    box width runs out first, :class:`ProofCoverageError` when no box maps into W, and
+    :class:`ProofSingularError` for a box where σ_min(J) is not proved positive.
+    """
+    att, tol, robot, plant = s.att, s.tol, s.robot, s.plant
+    deadline = s.t0 + time_limit
     roots = plant.root_boxes(deadline)
     extent = np.max(np.abs(roots[0][1] - roots[0][0]))
     min_width = _MIN_WIDTH_RTOL * max(float(extent), 1e-3)
-    count = 0
-
-    def attain(b: _Box) -> None:
-        """Record the plant's values at the box centre (as attained when it lies in the workspace).
-
-        φ at the centre (a 1 ms floating-point search) is left to :func:`attain_phi`, which is
-        called only when the box's φ bound exceeds the attained φ: otherwise the centre's φ
-        (at most the bound) could not raise it.
-        """
-        q, _x, inside = plant.centre(b.lo, b.hi)
-        try:
-            J, _Ji, Bf, dB, _ = robot._point_data(q)
-        except np.linalg.LinAlgError:
-            return
-        b.dB_centre = dB
-        if inside:
-            w = np.linalg.eigvalsh(Bf)
-            sg = float(np.linalg.svd(J, compute_uv=False)[-1])
-            b.sigma_centre = sg
-            b.centre_inside = True
-            att.update(float(w[0]), float(w[-1]), 0.0, sg)
-            own.update(float(w[0]), float(w[-1]), 0.0, sg)
-
-    def attain_phi(b: _Box) -> float:
-        """φ at the box centre (computed once), recorded as attained when the centre is in W."""
-        if math.isnan(b.phi_centre) and b.dB_centre is not None:
-            if b.phi_dir is None:
-                ph, e = phi_unit(b.dB_centre)
-                b.phi_centre, b.phi_dir = float(ph[0]), e[0]
-            else:  # ascent from the parent's maximising direction: ~15x cheaper
-                b.phi_centre, b.phi_dir = _phi_ascent(b.dB_centre, b.phi_dir)
-            if b.centre_inside:
-                att.phi = max(att.phi, b.phi_centre)
-                own.phi = max(own.phi, b.phi_centre)
-        return b.phi_centre
-
-    def evaluate(b: _Box) -> bool:
-        """Bound the box; False when it certainly misses the workspace."""
-        nonlocal count
-        count += 1
-        if not b.maps_inside:
-            # (inside a box whose whole image lies in W, the contraction has nothing to cut)
-            shrunk = plant.contract(b.lo, b.hi)
-            if shrunk is None:
-                return False
-            b.lo, b.hi = shrunk
-        enc = plant.enclose(b.lo, b.hi)
-        if isinstance(enc, str):
-            return False
-        b.enc = enc
-        attain(b)
-        if enc is None:
-            sigma_check(b)
-            return True
-        if enc.B_mv is not None:
-            b.lam_min, b.lam_max = _eig_bounds_mv(enc.B, *enc.B_mv)
-        else:
-            b.lam_min, b.lam_max = _eig_bounds(enc.B)
-        b.sigma = _sigma_min_lb_mv(enc.J, *enc.J_mv) if enc.J_mv is not None else _sigma_min_lb(enc.J)
-        sigma_check(b)
-        # The sharper (costlier) bounds only where they can finish the box: a box whose
-        # σ_min(J) is not proved positive, or whose λ bounds stay outside the tolerance, is
-        # split anyway, and keeps the direct bounds (valid, only looser).
-        if b.sigma > 0.0 and enc.pencil is not None and enc.B_mv is not None:
-            targets = (att.lam_min * (1.0 - tol), att.lam_max * (1.0 + tol))
-            b.lam_min, b.lam_max = _pencil_bounds(enc.pencil, b.lam_min, b.lam_max, enc.B_mv[0], targets)
-        b.phi = _phi_frobenius(enc.D)
-        if b.phi > att.phi:
-            attain_phi(b)
-        target = att.phi * (1.0 + tol) if att.phi > 0 else 0.0
-        if b.phi <= target or not att.known or b.sigma <= 0.0:
-            return True
-        if max(
-            (att.lam_min - b.lam_min) / att.lam_min,
-            (b.lam_max - att.lam_max) / att.lam_max,
-            (att.sigma - b.sigma) / att.sigma,
-        ) > tol:
-            return True
-        guide = attain_phi(b)
-        if not math.isfinite(guide):
-            guide = _phi_mid(enc.D)
-        b.phi = min(b.phi, _phi_ub(enc.D, target, guide, enc.D_mv))
-        return True
-
-    def sigma_check(b: _Box) -> None:
-        # A box that reaches into the workspace at a point where σ_min(J) is below the
-        # threshold every bound of lyapforce refuses (and whose proven lower bound is not
-        # positive) touches or nears a singularity: refuse the box rather than search on.
-        if (b.enc is None or b.sigma <= 0.0) and b.sigma_centre < tol_mod.SIGMA_MIN_J_THRESHOLD:
-            raise refuse_singular(b)
-
-    def split(b: _Box) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        k = int(np.argmax(plant.split_weights(b.enc, b.lo, b.hi)))
-        mid = 0.5 * (b.lo[k] + b.hi[k])
-        hi1 = b.hi.copy()
-        hi1[k] = mid
-        lo2 = b.lo.copy()
-        lo2[k] = mid
-        return b.lo.copy(), hi1, lo2, b.hi.copy()
-
-    def partial(boxes: list[_Box]) -> ProvenBounds | None:
-        if not boxes or any(b.enc is None for b in boxes) or not att.known:
-            return None
-        return _result(boxes, own, robot, br, ws, em, tol, count, t0, sampled, xi, ball_inside,
-                       notes, plant)
-
-    def refuse_singular(b: _Box) -> ProofSingularError:
-        q, x, _ = plant.centre(b.lo, b.hi)
-        try:
-            s = float(np.linalg.svd(robot.jacobian(q), compute_uv=False)[-1])
-        except Exception:  # noqa: BLE001 - only for the message
-            s = float("nan")
-        return ProofSingularError(
-            f"{robot.name}: sigma_min(J) could not be bounded away from 0 near x = {_fmt(x)} m, "
-            f"q = {_fmt(q)} (sigma_min(J) = {s:.3g} m/rad there, proven lower bound "
-            f"{b.sigma:.3g}): the box touches or nears a singularity, where B(x) is unbounded. "
-            "Shrink the box or move it away from that point.",
-            x=tuple(float(v) for v in x),  # type: ignore[arg-type]
-            q=tuple(float(v) for v in q),  # type: ignore[arg-type]
-            sigma=s,
-        )
-
     heap: list[tuple[float, int, _Box]] = []
     serial = 0
     pending = [_Box(a, b) for a, b in roots]
     for b in pending:
-        if evaluate(b):
+        if _evaluate(s, b):
             heap.append((0.0, serial, b))
             serial += 1
     heap = [(-_excess(b, att, tol), i, b) for _, i, b in heap]
@@ -1486,27 +1545,27 @@ def proven_bounds(
         if ex <= 0.0:
             done.append(b)
             continue
-        if count >= max_boxes or time.perf_counter() > deadline:
+        if s.count >= max_boxes or time.perf_counter() > deadline:
             rest = done + [b] + [e[2] for e in heap]
-            what = f"box budget ({max_boxes} boxes)" if count >= max_boxes else f"time limit ({time_limit:g} s)"
+            what = f"box budget ({max_boxes} boxes)" if s.count >= max_boxes else f"time limit ({time_limit:g} s)"
             raise ProofBudgetError(
                 f"{robot.name}: the {what} ran out before every bound was within {100 * tol:g} % "
                 f"of the attained value; {BUDGET_HINT}.",
-                partial=partial(rest),
+                partial=_partial(s, rest),
             )
         if float(np.max(b.hi - b.lo)) < min_width:
             if b.enc is None or b.sigma <= 0.0:
-                raise refuse_singular(b)
+                raise _refuse_singular(s, b)
             rest = done + [b] + [e[2] for e in heap]
             raise ProofBudgetError(
                 f"{robot.name}: boxes of {min_width:.2g} still leave a gap above {100 * tol:g} % "
                 f"near x = {_fmt(plant.centre(b.lo, b.hi)[1])} m; loosen tol.",
-                partial=partial(rest),
+                partial=_partial(s, rest),
             )
-        a1, b1, a2, b2 = split(b)
+        a1, b1, a2, b2 = _split(plant, b)
         for clo, chi in ((a1, b1), (a2, b2)):
             c = _Box(clo, chi, maps_inside=b.enc is not None and b.enc.maps_inside, phi_dir=b.phi_dir)
-            if evaluate(c):
+            if _evaluate(s, c):
                 serial += 1
                 heapq.heappush(heap, (-_excess(c, att, tol), serial, c))
     if not done:
@@ -1516,8 +1575,14 @@ def proven_bounds(
     # configuration that maps into W. (A finished box always has σ > 0; checked, not assumed.)
     for b in done:
         if not (b.enc is not None and b.sigma > 0.0):
-            raise refuse_singular(b)
-    return _result(done, own, robot, br, ws, em, tol, count, t0, sampled, xi, ball_inside, notes, plant)
+            raise _refuse_singular(s, b)
+    return done
+
+
+def _assemble(s: _Search, leaves: list[_Box]) -> ProvenBounds:
+    """Step 5: the result over the boxes ``leaves``, with this branch's own attained values and gaps."""
+    return _result(leaves, s.own, s.robot, s.ws.branch, s.ws, s.ws.e_max, s.tol, s.count, s.t0, s.sampled,
+                   s.x_inf, s.ball_inside, s.notes, s.plant)
 
 
 def _branches_at(robot: PinocchioRobot, x: np.ndarray) -> list[str]:
