@@ -366,8 +366,132 @@ def _scaled_min(cert: Any, name: str) -> float | None:
     return None if ev is None or not len(ev) else float(np.min(ev))
 
 
+def _campaign(job: JobResult) -> dict[str, Any] | None:
+    """The Monte-Carlo campaign's summary (None without a campaign)."""
+    if job.campaign is None:
+        return None
+    c = job.campaign
+    sm = c.summary
+    return {
+        "runs": str(sm.runs),
+        "successes": str(sm.successes),
+        "success_rate": f"{fmt(100.0 * sm.success_rate, 3)} %",
+        "criteria": sm.criteria,
+        "sampled": campaign_sampled_text(c),
+        "seconds": fmt(c.wall_time, 3),
+        "worst": [{"name": label, "value": fmt(getattr(sm, attr)), "unit": unit}
+                  for attr, label, unit in CAMPAIGN_METRICS],
+    }
+
+
+def _region(job: JobResult) -> dict[str, Any] | None:
+    """The certified (k_P, k_D) region's grid and chosen point (None without a region)."""
+    if job.region is None:
+        return None
+    r = job.region
+    return {
+        "kf": fmt(r.grid.kf),
+        "ki": fmt(r.grid.ki),
+        "kp": fmt(r.chosen[0]),
+        "kd": fmt(r.chosen[1]),
+        "points": f"{r.grid.kp.size} × {r.grid.kd.size}",
+        "gamma": fmt(r.robustness_min),
+    }
+
+
+def _derivation(job: JobResult) -> dict[str, Any]:
+    """The derivation section: conditions (41)-(43), the ρ window, printed vs derived equations."""
+    return {
+        "conditions": [{"eq": eq, "latex": tex} for eq, tex in job.derivation.conditions],
+        "window": [{"side": s, "eq": eq, "latex": tex} for s, eq, tex in job.derivation.rho_window],
+        "equations": [
+            {
+                "eq": e.eq,
+                "agrees": e.agrees,
+                "verdict": "agrees" if e.agrees else "ERRATUM",
+                "printed": prose(e.printed),
+                "derived": prose(e.derived),
+                "printed_latex": e.printed_latex,
+                "derived_latex": e.derived_latex,
+                "printed_typst": _typst_or_empty(e.printed_latex),
+                "derived_typst": _typst_or_empty(e.derived_latex),
+                "note": prose(e.note),
+                "assumption": prose(e.assumption),
+            }
+            for e in job.derivation.equations
+        ],
+        "errata": sum(not e.agrees for e in job.derivation.equations),
+    }
+
+
+def _design(job: JobResult, texts: dict[str, Any]) -> dict[str, Any]:
+    """The design section: gains, ρ, the conditions' slacks, the margins and the design texts."""
+    d = job.design
+    chk = d.check
+    return {
+        "origin": d.source.origin,
+        "certified": fmt(d.certified),
+        "gains": _gain_rows(job),
+        "rho": fmt(d.rho),
+        "rho_interval": fmt_interval(chk.rho_interval),
+        "conditions": [
+            {"eq": eq, "holds": fmt(c.holds), "slack": fmt(c.slack), "relative": fmt(c.relative_slack)}
+            for eq, c in sorted(chk.conditions.items())
+        ],
+        "margins": [
+            {"name": "dissipation margin μ (smallest eigenvalue of Q₃₈ at ρ; mixed units)", "value": fmt(chk.margins.dissipation)},
+            {"name": "dissipation margin in (ẋ, ρe) coordinates (N·s/m)", "value": fmt(chk.margins.dissipation_scaled)},
+            {"name": "robustness factor γ* (λ_M and Φ may both grow by this factor)", "value": fmt(chk.margins.robustness)},
+            {"name": "required robustness factor γ_min", "value": fmt(job.problem.design.robustness_min)},
+            {"name": "force-loop rate ω = k_I/(1 + k_F) (1/s)", "value": fmt(job.force_rate)},
+            {"name": "worst-case decay rate of the linearised loop over sampled SPD B in [λ_m, λ_M], B and k frozen in time (1/s; a search, not a proof)",
+             "value": fmt(None if job.decay_rate is None else job.decay_rate.rate)},
+        ],
+        "objective": texts["objective"],
+        "active_limits": texts["active_limits"],
+        "solver": texts["solver"],
+        "sampled": texts["sampled"],
+    }
+
+
+def _certificate(job: JobResult) -> dict[str, Any]:
+    """The certificate section: ρ, the numeric re-check and the eigenvalues of each block."""
+    cert = job.design.check.certificate
+    return {
+        "rho": fmt(cert.rho),
+        "verified": fmt(not job.certificate_failures),
+        "rtol": fmt(cert.rtol),
+        "sdot": [{"name": str(n), "value": fmt(v)} for n, v in cert.sdot_coefficient.items()],
+        "failures": [prose(f) for f in job.certificate_failures],
+        "blocks": [
+            {
+                "name": prose(str(name)),
+                "description": block_description(str(name)),
+                "eigenvalues": ", ".join(fmt(v) for v in np.sort(np.asarray(ev, dtype=float))),
+                "min": fmt(float(np.min(ev)) if len(ev) else None),
+                "scaled_min": fmt(_scaled_min(cert, name)),
+                "positive": fmt(not any(f.startswith(f"{name} ") for f in job.certificate_failures)),
+            }
+            for name, ev in cert.eigenvalues.items()
+        ],
+    }
+
+
+def _simulations(job: JobResult) -> dict[str, Any]:
+    """The simulations section: the metric table, the branch simulated, scenarios and campaign."""
+    runs_by_scenario: dict[str, list[str]] = {}
+    for i, run in enumerate(job.runs):
+        runs_by_scenario.setdefault(run.scenario, []).append(str(i))
+    return {
+        "table": _metric_table(job.runs),
+        "branch": simulation_branch_text(job) or "—",
+        "scenarios": list(runs_by_scenario),
+        "campaign": _campaign(job),
+    }
+
+
 def build_context(job: JobResult) -> dict[str, Any]:
-    """Turn a job result into the report's view model.
+    """Turn a job result into the report's view model: one entry per report section.
 
     Parameters
     ----------
@@ -379,40 +503,8 @@ def build_context(job: JobResult) -> dict[str, Any]:
     dict
         JSON-ready: str, bool, int, list and dict only.
     """
-    d = job.design
-    chk = d.check
-    cert = chk.certificate
     texts = design_texts(job)
     verdict = verdict_text(job)
-    runs_by_scenario: dict[str, list[str]] = {}
-    for i, run in enumerate(job.runs):
-        runs_by_scenario.setdefault(run.scenario, []).append(str(i))
-    campaign = None
-    if job.campaign is not None:
-        c = job.campaign
-        sm = c.summary
-        campaign = {
-            "runs": str(sm.runs),
-            "successes": str(sm.successes),
-            "success_rate": f"{fmt(100.0 * sm.success_rate, 3)} %",
-            "criteria": sm.criteria,
-            "sampled": campaign_sampled_text(c),
-            "seconds": fmt(c.wall_time, 3),
-            "worst": [{"name": label, "value": fmt(getattr(sm, attr)), "unit": unit}
-                      for attr, label, unit in CAMPAIGN_METRICS],
-        }
-    region = None
-    if job.region is not None:
-        r = job.region
-        region = {
-            "kf": fmt(r.grid.kf),
-            "ki": fmt(r.grid.ki),
-            "kp": fmt(r.chosen[0]),
-            "kd": fmt(r.chosen[1]),
-            "points": f"{r.grid.kp.size} × {r.grid.kd.size}",
-            "gamma": fmt(r.robustness_min),
-        }
-    beyond = _beyond(job)
     return {
         "summary": summary_groups(job),
         "first_block": first_block(job),
@@ -429,77 +521,12 @@ def build_context(job: JobResult) -> dict[str, Any]:
         "verdict": verdict,
         "problem": [{"title": k, "rows": v} for k, v in _problem_rows(job).items()],
         "bounds": _bounds(job),
-        "derivation": {
-            "conditions": [{"eq": eq, "latex": tex} for eq, tex in job.derivation.conditions],
-            "window": [{"side": s, "eq": eq, "latex": tex} for s, eq, tex in job.derivation.rho_window],
-            "equations": [
-                {
-                    "eq": e.eq,
-                    "agrees": e.agrees,
-                    "verdict": "agrees" if e.agrees else "ERRATUM",
-                    "printed": prose(e.printed),
-                    "derived": prose(e.derived),
-                    "printed_latex": e.printed_latex,
-                    "derived_latex": e.derived_latex,
-                    "printed_typst": _typst_or_empty(e.printed_latex),
-                    "derived_typst": _typst_or_empty(e.derived_latex),
-                    "note": prose(e.note),
-                    "assumption": prose(e.assumption),
-                }
-                for e in job.derivation.equations
-            ],
-            "errata": sum(not e.agrees for e in job.derivation.equations),
-        },
-        "design": {
-            "origin": d.source.origin,
-            "certified": fmt(d.certified),
-            "gains": _gain_rows(job),
-            "rho": fmt(d.rho),
-            "rho_interval": fmt_interval(chk.rho_interval),
-            "conditions": [
-                {"eq": eq, "holds": fmt(c.holds), "slack": fmt(c.slack), "relative": fmt(c.relative_slack)}
-                for eq, c in sorted(chk.conditions.items())
-            ],
-            "margins": [
-                {"name": "dissipation margin μ (smallest eigenvalue of Q₃₈ at ρ; mixed units)", "value": fmt(chk.margins.dissipation)},
-                {"name": "dissipation margin in (ẋ, ρe) coordinates (N·s/m)", "value": fmt(chk.margins.dissipation_scaled)},
-                {"name": "robustness factor γ* (λ_M and Φ may both grow by this factor)", "value": fmt(chk.margins.robustness)},
-                {"name": "required robustness factor γ_min", "value": fmt(job.problem.design.robustness_min)},
-                {"name": "force-loop rate ω = k_I/(1 + k_F) (1/s)", "value": fmt(job.force_rate)},
-                {"name": "worst-case decay rate of the linearised loop over sampled SPD B in [λ_m, λ_M], B and k frozen in time (1/s; a search, not a proof)",
-                 "value": fmt(None if job.decay_rate is None else job.decay_rate.rate)},
-            ],
-            "objective": texts["objective"],
-            "active_limits": texts["active_limits"],
-            "solver": texts["solver"],
-            "sampled": texts["sampled"],
-        },
-        "certificate": {
-            "rho": fmt(cert.rho),
-            "verified": fmt(not job.certificate_failures),
-            "rtol": fmt(cert.rtol),
-            "sdot": [{"name": str(n), "value": fmt(v)} for n, v in cert.sdot_coefficient.items()],
-            "failures": [prose(f) for f in job.certificate_failures],
-            "blocks": [
-                {
-                    "name": prose(str(name)),
-                    "description": block_description(str(name)),
-                    "eigenvalues": ", ".join(fmt(v) for v in np.sort(np.asarray(ev, dtype=float))),
-                    "min": fmt(float(np.min(ev)) if len(ev) else None),
-                    "scaled_min": fmt(_scaled_min(cert, name)),
-                    "positive": fmt(not any(f.startswith(f"{name} ") for f in job.certificate_failures)),
-                }
-                for name, ev in cert.eigenvalues.items()
-            ],
-        },
-        "simulations": {
-            "table": _metric_table(job.runs),
-            "branch": simulation_branch_text(job) or "—",
-            "scenarios": list(runs_by_scenario),
-            "campaign": campaign,
-        },
-        "region": region,
-        "beyond": beyond,
+        "derivation": _derivation(job),
+        "design": _design(job, texts),
+        "certificate": _certificate(job),
+        "simulations": _simulations(job),
+        "region": _region(job),
+        "beyond": _beyond(job),
         "envelope": _envelope(job),
         "versions": [{"name": _PACKAGE_LABEL.get(n, n), "version": v} for n, v in job.versions],
         "timings": [{"stage": _stage_label(job, s), "seconds": fmt(t, 3)} for s, t in job.timings],
