@@ -175,38 +175,72 @@ def approach_runs(
     -------
     ApproachRuns
     """
-    T, f_dn, setpoint_depth = task.T, task.f_dn, task.setpoint_depth
-    start_offset, settle, sensor, controller = task.start_offset, task.settle, task.sensor, task.controller
-    cs = controller or ControllerSpec()
+    T, setpoint_depth = task.T, task.setpoint_depth
+    start_offset, settle = task.start_offset, task.settle
     b_arr, k_arr, v_arr = (np.asarray(a, dtype=float).ravel() for a in
                            np.broadcast_arrays(beta, stiffness, speed))
-    nb = b_arr.size
     if start_offset <= 0:
         raise SpecError("simulation.start_offset", "the approach needs a start off the surface (> 0 m).")
     if np.any(v_arr <= 0):
         raise SpecError("speed", "set-point speeds must be > 0 m/s.")
+    loop = _approach_loop(gains, b_arr, k_arr, task)
+    st = _ApproachState.at_rest(loop, b_arr.size, start_offset)
+    st.t_end = (start_offset + max(setpoint_depth, 0.0)) / v_arr + settle + 1.0
+    steps = int(math.ceil(float(np.max(st.t_end)) / T)) + 1
+    for j in range(steps):
+        if not _approach_step(loop, st, j, b_arr, k_arr, v_arr, task):
+            break
+    return ApproachRuns(b_arr, k_arr, v_arr, st.peak, st.lost, st.contact, st.v_imp, st.i_imp, st.t_imp,
+                        max_force)
+
+
+@dataclass(frozen=True, eq=False)
+class _ApproachLoop:
+    """The fixed parts of a batch of approach runs: sensor chain, plants per run, gains and law switches."""
+
+    As: np.ndarray
+    bs: np.ndarray
+    cs_row: np.ndarray
+    ds: float
+    analog: tuple | None
+    nx: int
+    Pf: np.ndarray
+    Gf: np.ndarray
+    Pc: np.ndarray
+    Gc: np.ndarray
+    gains: Gains
+    variant: str
+    limit: float
+    thr: float
+    late: bool
+
+
+def _contact_plant(bk: float, kk: float, t: float, analog: tuple | None, nx: int) -> tuple[np.ndarray, np.ndarray]:
+    """The exact ZOH plant in contact over ``t`` s: (y, v), with the analog filter's state when there is one."""
+    P2, G2 = _normal_plant(bk, kk, t)
+    if analog is None:
+        return P2, G2
+    Af, Bf, _ = analog
+    A = np.zeros((nx, nx))
+    A[0, 1] = 1.0
+    A[1, 0] = -kk / bk
+    A[2:, 0] = Bf[:, 0] * kk
+    A[2:, 2:] = Af
+    Bc = np.zeros((nx, 1))
+    Bc[1, 0] = 1.0 / bk
+    P, G = discretize(A, Bc, t)
+    return P, G[:, 0]
+
+
+def _approach_loop(gains: Gains, b_arr: np.ndarray, k_arr: np.ndarray, task: ApproachTask) -> _ApproachLoop:
+    """Setup of :func:`approach_runs`: the sensor chain and one plant per distinct β (free) and (β, k) (contact)."""
+    T, sensor = task.T, task.sensor
+    cs = task.controller or ControllerSpec()
     As, Bs, Cs, Ds = sensor_chain(sensor, T)
-    bs, cs_row, ds = Bs[:, 0], Cs[0], float(Ds[0, 0])
     analog = filter_state_space(sensor) if (sensor is not None and getattr(sensor, "analog", False)) else None
     na = 0 if analog is None else analog[0].shape[0]
     nx = 2 + na  # (y, v) and the analog filter's state (its input: the force k y)
-
-    def contact_plant(bk: float, kk: float, t: float) -> tuple[np.ndarray, np.ndarray]:
-        P2, G2 = _normal_plant(bk, kk, t)
-        if analog is None:
-            return P2, G2
-        Af, Bf, _ = analog
-        A = np.zeros((nx, nx))
-        A[0, 1] = 1.0
-        A[1, 0] = -kk / bk
-        A[2:, 0] = Bf[:, 0] * kk
-        A[2:, 2:] = Af
-        Bc = np.zeros((nx, 1))
-        Bc[1, 0] = 1.0 / bk
-        P, G = discretize(A, Bc, t)
-        return P, G[:, 0]
-
-    # Plants: one per distinct beta (free) and (beta, k) (contact).
+    nb = b_arr.size
     free_cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
     cont_cache: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
     Pf = np.zeros((nb, nx, nx))
@@ -218,87 +252,112 @@ def approach_runs(
         if bk not in free_cache:
             free_cache[bk] = _normal_plant(bk, 0.0, T)
         if (bk, kk) not in cont_cache:
-            cont_cache[(bk, kk)] = contact_plant(bk, kk, T)
+            cont_cache[(bk, kk)] = _contact_plant(bk, kk, T, analog, nx)
         Pf[i, :2, :2], Gf[i, :2] = free_cache[bk]  # free flight: no force, the filter at rest
         Pc[i], Gc[i] = cont_cache[(bk, kk)]
-    kp, kd, kf, ki = gains.kp, gains.kd, gains.kf, gains.ki
-    variant, limit, thr = cs.integral, cs.integral_limit, cs.threshold(f_dn)
-    late = cs.computation_delay == 1
+    return _ApproachLoop(
+        As=As, bs=Bs[:, 0], cs_row=Cs[0], ds=float(Ds[0, 0]), analog=analog, nx=nx,
+        Pf=Pf, Gf=Gf, Pc=Pc, Gc=Gc, gains=gains, variant=cs.integral, limit=cs.integral_limit,
+        thr=cs.threshold(task.f_dn), late=cs.computation_delay == 1,
+    )
 
-    X = np.zeros((nb, nx))
-    X[:, 0] = -float(start_offset)
-    integ = np.zeros(nb)
-    S = np.zeros((nb, As.shape[0]))
-    w_prev: np.ndarray | None = None
-    contact = np.zeros(nb, dtype=bool)
-    done = np.zeros(nb, dtype=bool)
-    peak = np.zeros(nb)
-    lost = np.zeros(nb, dtype=bool)
-    t_imp = np.full(nb, np.nan)
-    v_imp = np.full(nb, np.nan)
-    i_imp = np.full(nb, np.nan)
-    t_free_cap = (start_offset + max(setpoint_depth, 0.0)) / v_arr + settle + 1.0
-    t_end = t_free_cap.copy()
-    steps = int(math.ceil(float(np.max(t_end)) / T)) + 1
-    for j in range(steps):
-        t = j * T
-        active = ~done
-        if not active.any():
-            break
-        y, v = X[:, 0], X[:, 1]
-        yr = np.minimum(-start_offset + v_arr * t, setpoint_depth)
-        # 1. sense: the force k y, or the analog filter's output (its state is 0 in free space)
-        if analog is None:
-            r = np.where(contact, k_arr * y, 0.0)
+
+@dataclass(eq=False)
+class _ApproachState:
+    """The batch's state between samples and what has been read from it so far (arrays, one per run)."""
+
+    X: np.ndarray
+    integ: np.ndarray
+    S: np.ndarray
+    w_prev: np.ndarray | None
+    contact: np.ndarray
+    done: np.ndarray
+    peak: np.ndarray
+    lost: np.ndarray
+    t_imp: np.ndarray
+    v_imp: np.ndarray
+    i_imp: np.ndarray
+    t_end: np.ndarray
+
+    @classmethod
+    def at_rest(cls, loop: _ApproachLoop, nb: int, start_offset: float) -> _ApproachState:
+        X = np.zeros((nb, loop.nx))
+        X[:, 0] = -float(start_offset)
+        return cls(
+            X=X, integ=np.zeros(nb), S=np.zeros((nb, loop.As.shape[0])), w_prev=None,
+            contact=np.zeros(nb, dtype=bool), done=np.zeros(nb, dtype=bool), peak=np.zeros(nb),
+            lost=np.zeros(nb, dtype=bool), t_imp=np.full(nb, np.nan), v_imp=np.full(nb, np.nan),
+            i_imp=np.full(nb, np.nan), t_end=np.zeros(nb),
+        )
+
+
+def _approach_step(
+    loop: _ApproachLoop, st: _ApproachState, j: int, b_arr: np.ndarray, k_arr: np.ndarray,
+    v_arr: np.ndarray, task: ApproachTask,
+) -> bool:
+    """Sample ``j`` of :func:`approach_runs` on every active run; False when none is left active."""
+    T, f_dn, setpoint_depth, start_offset = task.T, task.f_dn, task.setpoint_depth, task.start_offset
+    kp, kd, kf, ki = loop.gains.kp, loop.gains.kd, loop.gains.kf, loop.gains.ki
+    analog, nx, contact = loop.analog, loop.nx, st.contact
+    t = j * T
+    active = ~st.done
+    if not active.any():
+        return False
+    X = st.X
+    y, v = X[:, 0], X[:, 1]
+    yr = np.minimum(-start_offset + v_arr * t, setpoint_depth)
+    # 1. sense: the force k y, or the analog filter's output (its state is 0 in free space)
+    if analog is None:
+        r = np.where(contact, k_arr * y, 0.0)
+    else:
+        r = X[:, 2:] @ analog[2][0]
+    # 2.-3. delay line and digital filter
+    m = st.S @ loop.cs_row + loop.ds * r
+    # 4. command from the integral before its update
+    w = -kd * v + kp * (yr - y) + f_dn + kf * (f_dn - m) + ki * st.integ
+    # 5. integral update
+    dI = T * (f_dn - m)
+    if loop.variant == "always":
+        st.integ = st.integ + dI
+    elif loop.variant == "in_contact":
+        st.integ = st.integ + np.where(m > loop.thr, dI, 0.0)
+    else:
+        st.integ = np.clip(st.integ + dI, -loop.limit, loop.limit)
+    st.S = st.S @ loop.As.T + np.outer(r, loop.bs)
+    # 6. computation delay: the command of the previous sample is held (w_0 on the first)
+    if loop.late:
+        w, st.w_prev = (w if st.w_prev is None else st.w_prev), w
+    # 7. plant over one period under the held command
+    X_c = np.einsum("nij,nj->ni", loop.Pc, X) + loop.Gc * w[:, None]
+    X_f = np.einsum("nij,nj->ni", loop.Pf, X) + loop.Gf * w[:, None]
+    X_new = np.where(contact[:, None], X_c, X_f)
+    hit = active & ~contact & (X_f[:, 0] >= 0.0)
+    for i in np.nonzero(hit)[0]:
+        a = w[i] / b_arr[i]
+        # y + v τ + a τ²/2 = 0 on (0, T]: the first crossing of the free parabola.
+        tau = _first_root(y[i], v[i], a, T)
+        vi = v[i] + a * tau
+        if T - tau > 0:
+            P, G = _contact_plant(float(b_arr[i]), float(k_arr[i]), T - tau, analog, nx)
         else:
-            r = X[:, 2:] @ analog[2][0]
-        # 2.-3. delay line and digital filter
-        m = S @ cs_row + ds * r
-        # 4. command from the integral before its update
-        w = -kd * v + kp * (yr - y) + f_dn + kf * (f_dn - m) + ki * integ
-        # 5. integral update
-        dI = T * (f_dn - m)
-        if variant == "always":
-            integ = integ + dI
-        elif variant == "in_contact":
-            integ = integ + np.where(m > thr, dI, 0.0)
-        else:
-            integ = np.clip(integ + dI, -limit, limit)
-        S = S @ As.T + np.outer(r, bs)
-        # 6. computation delay: the command of the previous sample is held (w_0 on the first)
-        if late:
-            w, w_prev = (w if w_prev is None else w_prev), w
-        # 7. plant over one period under the held command
-        X_c = np.einsum("nij,nj->ni", Pc, X) + Gc * w[:, None]
-        X_f = np.einsum("nij,nj->ni", Pf, X) + Gf * w[:, None]
-        X_new = np.where(contact[:, None], X_c, X_f)
-        hit = active & ~contact & (X_f[:, 0] >= 0.0)
-        for i in np.nonzero(hit)[0]:
-            a = w[i] / b_arr[i]
-            # y + v τ + a τ²/2 = 0 on (0, T]: the first crossing of the free parabola.
-            tau = _first_root(y[i], v[i], a, T)
-            vi = v[i] + a * tau
-            if T - tau > 0:
-                P, G = contact_plant(float(b_arr[i]), float(k_arr[i]), T - tau)
-            else:
-                P, G = np.eye(nx), np.zeros(nx)
-            x0 = np.zeros(nx)
-            x0[1] = vi
-            X_new[i] = P @ x0 + G * w[i]
-            t_imp[i], v_imp[i], i_imp[i] = t + tau, vi, integ[i]
-            t_end[i] = t + tau + settle
-        y_new = X_new[:, 0]
-        # Contact runs (including those that just hit) after this step.
-        was = contact & active
-        lost |= was & (y_new < 0.0)
-        contact = contact | hit
-        pk = np.where(contact & active, k_arr * y_new, 0.0)
-        peak = np.maximum(peak, pk)
-        diverged = active & ~(np.abs(y_new) < _DIVERGED)
-        peak[diverged] = np.inf
-        X = np.where(active[:, None], X_new, X)
-        done |= lost | diverged | (t + T >= t_end)
-    return ApproachRuns(b_arr, k_arr, v_arr, peak, lost, contact, v_imp, i_imp, t_imp, max_force)
+            P, G = np.eye(nx), np.zeros(nx)
+        x0 = np.zeros(nx)
+        x0[1] = vi
+        X_new[i] = P @ x0 + G * w[i]
+        st.t_imp[i], st.v_imp[i], st.i_imp[i] = t + tau, vi, st.integ[i]
+        st.t_end[i] = t + tau + task.settle
+    # 8. reading: contact runs (including those that just hit) after this step
+    y_new = X_new[:, 0]
+    was = contact & active
+    st.lost |= was & (y_new < 0.0)
+    st.contact = contact | hit
+    pk = np.where(st.contact & active, k_arr * y_new, 0.0)
+    st.peak = np.maximum(st.peak, pk)
+    diverged = active & ~(np.abs(y_new) < _DIVERGED)
+    st.peak[diverged] = np.inf
+    st.X = np.where(active[:, None], X_new, X)
+    st.done |= st.lost | diverged | (t + T >= st.t_end)
+    return True
 
 
 def _first_root(y: float, v: float, a: float, T: float) -> float:
