@@ -675,6 +675,45 @@ def simulate(
         raise SpecError("engine", f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}.")
     if rho is not None and not (math.isfinite(rho) and rho > 0):
         raise SpecError("rho", f"must be a positive number (1/s), got {rho!r}.")
+    plan = _validated_timing(problem, duration, sample_period, step, substeps, sensor, controller_spec)
+    robot = _robot_for(problem) if robot is None else robot
+    ctx = _run_setup(problem, robot, gains, plan, scenario=scenario, controller=controller,
+                     tangential_offset=tangential_offset, setpoint_step=setpoint_step, q_guess=q_guess,
+                     desired_mass=desired_mass)
+    law = _make_law(robot, controller, gains, ctx.f_d, ctx.m_d)
+    engine = _engine_choice(engine, robot, plan)
+    t0 = time.perf_counter()
+    rec = _run(robot, controller, gains, law, ctx, plan, engine=engine, integrator=integrator)
+    wall = time.perf_counter() - t0
+    return _assemble(
+        robot, problem, rec, gains=gains, rho=rho, controller=controller, scenario=scenario,
+        n=ctx.n, x0=ctx.x0, k=ctx.k, f_dn=ctx.f_dn, x_inf=ctx.x_inf, f_inf=ctx.f_inf, T=plan.T, h=plan.h,
+        integrator=integrator, wall=wall, t_event=ctx.setup.t_switch, compute_lyapunov=compute_lyapunov,
+        engine=engine,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class _Timing:
+    """A run's validated timing, sensor and controller variant (step 1 of :func:`simulate`).
+
+    ``T`` is the sample period (0: continuous time), ``h`` the integration step, ``sensor``
+    the :class:`SensorModel` and ``cspec`` the controller specification the run uses.
+    """
+
+    duration: float
+    T: float
+    h: float
+    substeps: int
+    sensor: SensorModel
+    cspec: Any
+
+
+def _validated_timing(
+    problem: Problem, duration: float | None, sample_period: float | None, step: float | None,
+    substeps: int, sensor: SensorModel | None, controller_spec: Any,
+) -> _Timing:
+    """Validate the run's duration, period, steps, sensor and integral variant, before any work."""
     sim = problem.simulation
     duration = sim.duration if duration is None else float(duration)
     if not (math.isfinite(duration) and duration > 0):
@@ -707,8 +746,29 @@ def simulate(
         if not (math.isfinite(h) and 0 < h <= duration):
             raise SpecError("step", f"must be in (0, duration] s, got {step!r}.")
     check_simulation(duration, h)  # refuse runaway work (--sample-period 1e-9) before it starts
+    return _Timing(duration=duration, T=T, h=h, substeps=int(substeps), sensor=sensor, cspec=cspec)
 
-    robot = _robot_for(problem) if robot is None else robot
+
+@dataclass(frozen=True, eq=False)
+class _RunContext:
+    """The plane, the force set point, the start (``setup``), the equilibrium and m_d of a run (step 2)."""
+
+    n: Array
+    x0: Array
+    k: float
+    f_dn: float
+    f_d: Array
+    setup: _Setup
+    x_inf: Array
+    f_inf: Any
+    m_d: float | None
+
+
+def _run_setup(
+    problem: Problem, robot: Robot, gains: Gains, plan: _Timing, *, scenario: str, controller: str,
+    tangential_offset: float, setpoint_step: float, q_guess: Any, desired_mass: float | None,
+) -> _RunContext:
+    """The run's start configuration, equilibrium and (for ``"full"``) desired mass m_d."""
     env = problem.environment
     n, x0, k = env.n, env.x0, float(env.stiffness)
     f_dn = float(problem.task.force)
@@ -719,8 +779,8 @@ def simulate(
     setup = _initial_conditions(
         robot, problem, scenario, gains, k=k, n=n, x0=x0, f_dn=f_dn,
         tangential_offset=float(tangential_offset), setpoint_step=float(setpoint_step),
-        duration=duration, branch=branch, q_guess=q_guess,
-        approach_speed=cspec.approach_speed_limit,
+        duration=plan.duration, branch=branch, q_guess=q_guess,
+        approach_speed=plan.cspec.approach_speed_limit,
     )
     x_inf, f_inf = equilibrium(n, x0, k, setup.x_d1, f_dn)
     m_d = None
@@ -733,40 +793,44 @@ def simulate(
             m_d = float(desired_mass)
             if not (math.isfinite(m_d) and m_d > 0):
                 raise SpecError("desired_mass", f"must be > 0 kg, got {desired_mass!r}.")
+    return _RunContext(n=n, x0=x0, k=k, f_dn=f_dn, f_d=f_d, setup=setup, x_inf=x_inf, f_inf=f_inf, m_d=m_d)
 
-    law = _make_law(robot, controller, gains, f_d, m_d)
+
+def _engine_choice(engine: str, robot: Robot, plan: _Timing) -> str:
+    """The engine that runs: the compiled core only for the law as printed with a first-order filter."""
     # The compiled core runs the law as printed with a first-order filter; anything else
     # (delays, second-order filters, gated or clamped integrals, the approach ramp) runs in Python.
-    python_only = python_only_reason(sensor, cspec)
+    python_only = python_only_reason(plan.sensor, plan.cspec)
     if python_only is not None:
         if engine == "compiled":
             raise SpecError(
                 "engine", f"the compiled core does not run {python_only}; use engine = 'python' (or 'auto')."
             )
         engine = "python"
-    engine = _engine_for(engine, robot)
-    t0 = time.perf_counter()
+    return _engine_for(engine, robot)
+
+
+def _run(
+    robot: Robot, controller: str, gains: Gains, law: Law, ctx: _RunContext, plan: _Timing, *,
+    engine: str, integrator: str,
+) -> _Record:
+    """Step 3 of :func:`simulate`: the run on its engine — compiled core, digital loop or continuous loop."""
+    n, x0, k, f_d, x_inf, setup = ctx.n, ctx.x0, ctx.k, ctx.f_d, ctx.x_inf, ctx.setup
     if engine == "compiled":
-        rec = _run_compiled(
-            robot, controller, gains, m_d, setup, n=n, x0=x0, k=k, f_d=f_d, x_inf=x_inf, T=T,
-            h=h, substeps=int(substeps), duration=duration, integrator=integrator, sensor=sensor,
+        return _run_compiled(
+            robot, controller, gains, ctx.m_d, setup, n=n, x0=x0, k=k, f_d=f_d, x_inf=x_inf, T=plan.T,
+            h=plan.h, substeps=plan.substeps, duration=plan.duration, integrator=integrator,
+            sensor=plan.sensor,
         )
-    elif T > 0:
-        rec = _run_digital(
-            robot, law, setup, n=n, x0=x0, k=k, f_d=f_d, x_inf=x_inf, T=T,
-            substeps=int(substeps), duration=duration, integrator=integrator, sensor=sensor,
-            cspec=cspec, f_dn=f_dn,
+    if plan.T > 0:
+        return _run_digital(
+            robot, law, setup, n=n, x0=x0, k=k, f_d=f_d, x_inf=x_inf, T=plan.T,
+            substeps=plan.substeps, duration=plan.duration, integrator=integrator, sensor=plan.sensor,
+            cspec=plan.cspec, f_dn=ctx.f_dn,
         )
-    else:
-        rec = _run_continuous(
-            robot, law, setup, n=n, x0=x0, k=k, f_d=f_d, x_inf=x_inf, h=h,
-            duration=duration, integrator=integrator,
-        )
-    wall = time.perf_counter() - t0
-    return _assemble(
-        robot, problem, rec, gains=gains, rho=rho, controller=controller, scenario=scenario,
-        n=n, x0=x0, k=k, f_dn=f_dn, x_inf=x_inf, f_inf=f_inf, T=T, h=h, integrator=integrator,
-        wall=wall, t_event=setup.t_switch, compute_lyapunov=compute_lyapunov, engine=engine,
+    return _run_continuous(
+        robot, law, setup, n=n, x0=x0, k=k, f_d=f_d, x_inf=x_inf, h=plan.h,
+        duration=plan.duration, integrator=integrator,
     )
 
 
