@@ -18,7 +18,7 @@ from flint import arb, arb_mat
 
 from lyapforce import spec as _spec
 from lyapforce.errors import LyapforceError, SingularWorkspaceError, SpecError
-from lyapforce.plant import proof
+from lyapforce.plant import intervals, proof
 from lyapforce.plant.bounds import compute_bounds, phi_unit
 from lyapforce.plant.intervals import ChainEvaluator, QMat, chain_from_pinocchio, hull, jet
 from lyapforce.plant.robots import BRANCHES, SUGGESTED_WORKSPACES, PointRobot, panda, puma560, ur5
@@ -268,14 +268,14 @@ def test_eigenvalue_and_phi_bounds_enclose_members():
         D = [0.5 * (a + a.T) for a in D]
         rad = 1e-3
         Db = [arb_mat([[arb(float(a[i, j]), rad) for j in range(3)] for i in range(3)]) for a in D]
-        lo, hi = proof._eig_bounds(Db[0])
+        lo, hi = intervals._eig_bounds(Db[0])
         for _ in range(20):
             P = D[0] + rng.uniform(-rad, rad, (3, 3))
             P = 0.5 * (P + P.T)
             w = np.linalg.eigvalsh(P)
             assert lo <= w[0] and w[-1] <= hi
         exact = phi_unit(np.array(D))[0][0]
-        bound = proof._phi_ub(Db, exact * 1.01)
+        bound = intervals._phi_ub(Db, exact * 1.01)
         assert exact <= bound
         assert bound <= exact * 1.05 + 10 * rad  # the covering is tight, not just valid
 

@@ -37,17 +37,25 @@ skew-symmetry of ``[z]_×`` and the symmetry of ``R I Rᵀ``). Every operation i
 of :class:`QMat`'s, i.e. python-flint ball arithmetic; the entry-by-entry evaluation stays
 as the reference (``evaluate(..., reference=True)``, ``ChainEvaluator(matrix_level=False)``)
 that the tests compare it with.
+
+Last, the enclosures the proof's search bounds each box with: eigenvalues of ball matrices
+(Weyl, Sylvester, scaled Gershgorin in the midpoint's eigenvectors, the pencil test for
+λ(B)), a lower bound of σ_min(J), and upper bounds of φ (Frobenius, and the covering of the
+sphere); :mod:`lyapforce.plant.proof` (step 3 of its docstring) states the mathematics.
 """
 
 from __future__ import annotations
 
+import heapq
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from flint import arb, arb_mat
 
 from lyapforce.errors import RobotModelError
+from lyapforce.plant.bounds import phi_unit
 
 __all__ = [
     "Chain", "chain_from_pinocchio", "ChainEvaluator", "Kinematics", "DNum", "DMat", "jet", "QMat",
@@ -954,3 +962,378 @@ def _qmat_from_entries(rows: list[list]) -> QMat:
         part(lambda x: x.r if isinstance(x, QMat) else zero),
         ctx,
     )
+
+
+# --------------------------------------------------------------------------- enclosures of B, Φ and σ_min(J)
+# Rigorous bounds of eigenvalues, singular values and norms of ball matrices, used by the
+# branch and bound of :mod:`lyapforce.plant.proof` (its module docstring, step 3, gives the maths).
+_PHI_CELLS = 80  # sphere cells evaluated at most per box for the fine Φ bound
+
+def _sym_parts(A: arb_mat) -> tuple[np.ndarray, arb]:
+    """Exactly symmetric float midpoint ``S`` of a ball matrix and ``r ≥ ‖A' − S‖₂``.
+
+    Valid for every *symmetric* ``A'`` in the ball ``A`` (entries ``(i, j)`` and ``(j, i)``
+    both contain ``A'_ij``, so their intersection does).
+    """
+    n = A.nrows()
+    S = np.empty((n, n))
+    R = [[arb(0)] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i, n):
+            a = A[i, j]
+            if i != j and a.overlaps(A[j, i]):
+                a = a.intersection(A[j, i])
+            m = float(a.mid())
+            S[i, j] = S[j, i] = m
+            r = (a - m).abs_upper()
+            R[i][j] = R[j][i] = r
+    fro = arb(0)
+    row_max = arb(0)
+    for i in range(n):
+        row = arb(0)
+        for j in range(n):
+            fro += R[i][j] * R[i][j]
+            row += R[i][j]
+        row_max = row_max.max(row)
+    bound = fro.sqrt().upper().min(row_max)
+    return S, arb(up(bound))
+
+
+def _pd(A: list[list[arb]]) -> bool:
+    """Sylvester's criterion in ball arithmetic: True only if ``A`` is certainly positive definite."""
+    n = len(A)
+    if n >= 1 and not A[0][0] > 0:
+        return False
+    if n >= 2 and not (A[0][0] * A[1][1] - A[0][1] * A[1][0]) > 0:
+        return False
+    if n >= 3 and not arb_mat(A).det() > 0:
+        return False
+    return True
+
+
+def _lambda_max_of(S: np.ndarray, approx: float) -> arb:
+    """An exact ``μ`` with ``λ_max(S) ≤ μ`` for a float symmetric matrix (proved, not estimated)."""
+    n = len(S)
+    scale = max(float(np.abs(S).max()), 1e-300)
+    for e in (2.0**-40, 2.0**-30, 2.0**-20, 2.0**-10):
+        mu = approx + e * scale
+        A = [[(arb(mu) if i == j else arb(0)) - S[i, j] for j in range(n)] for i in range(n)]
+        if _pd(A):
+            return arb(mu)
+    # Gershgorin discs: always valid, rarely needed (clustered eigenvalues).
+    g = arb(-math.inf)
+    for i in range(n):
+        ri = arb(S[i, i])
+        for j in range(n):
+            if j != i:
+                ri += abs(arb(S[i, j]))
+        g = g.max(ri)
+    return arb(up(g))
+
+
+def _eig_bounds(A: arb_mat) -> tuple[float, float]:
+    """``(lo, hi)`` with ``lo ≤ λ_min(A') ≤ λ_max(A') ≤ hi`` for every symmetric ``A'`` in ``A``."""
+    S, r = _sym_parts(A)
+    if not np.all(np.isfinite(S)):
+        return -math.inf, math.inf
+    w = np.linalg.eigvalsh(S)
+    hi = _lambda_max_of(S, float(w[-1])) + r
+    lo = -_lambda_max_of(-S, float(-w[0])) - r
+    return down(lo), up(hi)
+
+
+def _scale_ratio(si: float, sj: float) -> arb:
+    """``si / sj`` as a ball that contains the exact quotient of the two floats (outward rounding,
+    as everywhere in the proof: a float quotient could round the disc's radius down)."""
+    return arb(si) / arb(sj)
+
+
+#: The scalings α of :func:`_gershgorin`, each with the balls of ``α / 1`` and ``1 / α``.
+_GERSHGORIN_SCALES = {a: (_scale_ratio(a, 1.0), _scale_ratio(1.0, a)) for a in (1.0, 0.3, 0.1, 0.03, 0.01, 0.003)}
+
+
+def _gershgorin(T: arb_mat, k: int, lower: bool) -> float:
+    """Gershgorin bound on the eigenvalues of every (real-spectrum) matrix in the ball ``T``,
+    after the similarity ``diag(α e_k + (1 − e_k)) T diag(...)⁻¹`` (best of a few α): a
+    lower bound of λ_min if ``lower`` else an upper bound of λ_max."""
+    n = T.nrows()
+    best = -math.inf if lower else math.inf
+    for ratio_k, ratio_other in _GERSHGORIN_SCALES.values():
+        val = math.inf if lower else -math.inf
+        for i in range(n):
+            r = arb(0)
+            for j in range(n):
+                if j != i:
+                    # s_i / s_j with s = α e_k + (1 − e_k): α (i = k), 1/α (j = k), else 1
+                    a = abs(T[i, j])
+                    r += a * ratio_k if i == k else (a * ratio_other if j == k else a)
+            if lower:
+                val = min(val, down(T[i, i] - r.upper()))
+            else:
+                val = max(val, up(T[i, i] + r.upper()))
+        best = max(best, val) if lower else min(best, val)
+    return best
+
+
+def _eig_bounds_mv(
+    box: arb_mat, centre: arb_mat, slopes: Sequence[arb_mat], steps: Sequence[arb],
+    direct: bool = True,
+) -> tuple[float, float]:
+    """``(lo, hi)`` bracketing the eigenvalues of every symmetric ``A`` in ``box`` that also lies in
+    the mean-value set ``centre + Σ_n slopes_n steps_n``; tight to first order.
+
+    With ``V`` the floating-point eigenvectors of the midpoint, ``T = Vᵀ A V`` is enclosed as
+    ``VᵀCV + Σ_n (VᵀG_nV) steps_n``: its diagonal radii are then the first-order changes of the
+    eigenvalues themselves. Gershgorin discs (scaled, second order in the off-diagonal part)
+    bound the eigenvalues of ``T``; Ostrowski's theorem (``λ_k(VᵀAV) = θ_k λ_k(A)`` with
+    ``θ_k`` between the extreme eigenvalues of ``VᵀV``) carries them back to ``A``.
+    Falls back to :func:`_eig_bounds` when that is tighter (``direct=False``: that bound is
+    not computed, and ``(-inf, inf)`` stands for it).
+    """
+    lo0, hi0 = _eig_bounds(box) if direct else (-math.inf, math.inf)
+    S, _ = _sym_parts(centre)
+    if not np.all(np.isfinite(S)):
+        return lo0, hi0
+    w, Vf = np.linalg.eigh(S)
+    V = arb_mat([[float(v) for v in row] for row in Vf])
+    Vt = V.transpose()
+    T = Vt * centre * V
+    for G, st in zip(slopes, steps, strict=True):
+        T = T + (Vt * G * V) * st
+    T = _intersect(T, Vt * box * V)
+    E = Vt * V
+    eta = arb(0)
+    for i in range(3):
+        for j in range(3):
+            e = E[i, j] - (1 if i == j else 0)
+            eta += e * e
+    eta = arb(up(eta.sqrt()))
+    if not eta < 0.5:
+        return lo0, hi0
+    lo_t = arb(_gershgorin(T, 0, True))
+    hi_t = arb(_gershgorin(T, T.nrows() - 1, False))
+    lo = lo_t / (1 + eta) if lo_t > 0 else lo_t / (1 - eta)
+    hi = hi_t / (1 - eta) if hi_t > 0 else hi_t / (1 + eta)
+    return max(lo0, down(lo)), min(hi0, up(hi))
+
+
+def _sigma_min_lb(J: arb_mat) -> float:
+    """A lower bound of σ_min over every matrix in the ball ``J`` (Weyl for singular values)."""
+    n = J.nrows()
+    Jm = np.array([[float(J[i, j].mid()) for j in range(n)] for i in range(n)])
+    if not np.all(np.isfinite(Jm)):
+        return -math.inf
+    Ja = arb_mat([[float(v) for v in row] for row in Jm])
+    lo, _ = _eig_bounds(Ja.transpose() * Ja)
+    s = down(arb(max(lo, 0.0)).sqrt())
+    R = [[(J[i, j] - Jm[i, j]).abs_upper() for j in range(n)] for i in range(n)]
+    fro = arb(0)
+    for i in range(n):
+        for j in range(n):
+            fro += R[i][j] * R[i][j]
+    return down(arb(s) - fro.sqrt())
+
+
+def _orth_defect(V: arb_mat) -> arb:
+    """``η ≥ ‖VᵀV − I‖₂`` (Frobenius), so that the singular values of V lie in ``[√(1−η), √(1+η)]``."""
+    E = V.transpose() * V
+    eta = arb(0)
+    for i in range(E.nrows()):
+        for j in range(E.ncols()):
+            e = E[i, j] - (1 if i == j else 0)
+            eta += e * e
+    return arb(up(eta.sqrt()))
+
+
+def _sigma_min_lb_mv(
+    box: arb_mat, centre: arb_mat, slopes: Sequence[arb_mat], steps: Sequence[arb]
+) -> float:
+    """Lower bound of σ_min over the ball ``box`` met with the mean-value set, tight to first order.
+
+    ``T = Uᵀ J V`` with the floating-point SVD of the centre: ``σ_min(T) ≥ min_i |T_ii| −
+    ‖offdiag T‖_F`` (Weyl), and ``σ_min(J) ≥ σ_min(T) / (σ_max(U) σ_max(V))``.
+    """
+    base = _sigma_min_lb(box)
+    Cm = np.array([[float(centre[i, j].mid()) for j in range(3)] for i in range(3)])
+    if not np.all(np.isfinite(Cm)):
+        return base
+    Uf, _sv, Vtf = np.linalg.svd(Cm)
+    U = arb_mat([[float(v) for v in row] for row in Uf])
+    V = arb_mat([[float(v) for v in row] for row in Vtf.T])
+    Ut = U.transpose()
+    T = Ut * centre * V
+    for G, st in zip(slopes, steps, strict=True):
+        T = T + (Ut * G * V) * st
+    T = _intersect(T, Ut * box * V)
+    eu, ev = _orth_defect(U), _orth_defect(V)
+    if not (eu < 0.5 and ev < 0.5):
+        return base
+    diag = min(down(abs(T[i, i]).lower()) if not T[i, i].contains(0) else 0.0 for i in range(3))
+    off = arb(0)
+    for i in range(3):
+        for j in range(3):
+            if i != j:
+                a = abs(T[i, j]).upper()
+                off += a * a
+    sig_t = arb(diag) - off.sqrt()
+    scale = ((1 + eu) * (1 + ev)).sqrt()
+    return max(base, down(sig_t / scale) if sig_t > 0 else down(sig_t))
+
+
+def _pencil_bounds(
+    gen: tuple, lam_lo: float, lam_hi: float, centre_B: arb_mat, targets: tuple[float, float]
+) -> tuple[float, float]:
+    """Sharpen ``(lam_lo, lam_hi)`` for ``B = J^{-T} B_Q J^{-1}`` without inverting J.
+
+    ``λ_min(B) > μ`` iff ``B_Q − μ JᵀJ ≻ 0`` and ``λ_max(B) < μ`` iff ``μ JᵀJ − B_Q ≻ 0``
+    (congruence by J, Sylvester's law of inertia). These matrices are polynomials in ``J``
+    and ``B_Q``: ``gen = (J, B_Q)`` are their second-order forms over the joint box
+    (:class:`lyapforce.plant.intervals.QMat`), so ``B_Q − μ JᵀJ`` is formed with its exact
+    Taylor coefficients and a third-order remainder, free of the inverse of J, and its eigenvalues bounded
+    by :func:`_eig_bounds_mv`. ``targets`` (the values the search needs) are tried
+    first, then a few bisection steps towards the centre's eigenvalues; the sharpest proved
+    ``μ`` is kept (on a box that must be split anyway these steps do not change the search's
+    outcome, but they keep the bounds reported when a budget runs out tight: measured on the
+    default UR5 box, λ_m's gap after 10 000 boxes was 143 % with them and 440 % without).
+    """
+    Jf, Mf = gen
+    S, _ = _sym_parts(centre_B)
+    if not np.all(np.isfinite(S)):
+        return lam_lo, lam_hi
+    w = np.linalg.eigvalsh(S)
+    JtJ = Jf.transpose() * Jf
+
+    def positive(mu: float, sign: float) -> bool:
+        A = (Mf - JtJ * arb(mu)) * arb(sign)
+        Ab = A.enclosure()
+        lo, _ = _eig_bounds_mv(Ab, A.mv_centre(), A.l, A.dq, direct=False)
+        return lo > 0.0 or _eig_bounds(Ab)[0] > 0.0  # the direct bound only when needed
+
+    def sharpen(bound: float, est: float, target: float, sign: float) -> float:
+        # prove μ = target if it lies between the direct bound and the estimate, then
+        # bisect (a few steps) towards the estimate if it passed, towards the bound if not
+        if not (sign * (est - bound) > 0) or sign * (bound - target) >= 0:
+            return bound  # nothing to gain, or already good enough
+        good, bad = bound, est
+        mu = target if sign * (target - bound) > 0 and sign * (est - target) > 0 else 0.5 * (bound + est)
+        for _ in range(3):
+            if positive(mu, sign):
+                good = mu
+            else:
+                bad = mu
+            mu = 0.5 * (good + bad)
+        return good
+
+    lo_best = sharpen(lam_lo, float(w[0]), targets[0], 1.0)
+    hi_best = sharpen(lam_hi, float(w[-1]), targets[1], -1.0)
+    return lo_best, hi_best
+
+
+def _norm_ub(A: arb_mat) -> float:
+    """Upper bound of the spectral norm over the symmetric matrices in ``A``: ``μ + ‖R‖₂`` with
+    ``μI ± S ≻ 0`` proved for the midpoint ``S``."""
+    S, r = _sym_parts(A)
+    if not np.all(np.isfinite(S)):
+        return math.inf
+    w = np.linalg.eigvalsh(S)
+    mu = float(np.max(np.abs(w))) * (1.0 + 2.0**-40) + 1e-300
+    m = arb(mu)
+    n = len(S)
+    plus = [[(m if i == j else arb(0)) - S[i, j] for j in range(n)] for i in range(n)]
+    minus = [[(m if i == j else arb(0)) + S[i, j] for j in range(n)] for i in range(n)]
+    if _pd(plus) and _pd(minus):
+        return up(m + r)
+    lo, hi = _eig_bounds(A)
+    return max(hi, -lo)
+
+
+def _phi_frobenius(D: Sequence[arb_mat]) -> float:
+    """``φ ≤ ‖[vec D_1, vec D_2, vec D_3]‖₂`` (as ``‖·‖₂ ≤ ‖·‖_F``)."""
+    G = arb_mat(3, 3)
+    for i in range(3):
+        for j in range(i, 3):
+            s = arb(0)
+            for a in range(3):
+                for b in range(3):
+                    s += D[i][a, b] * D[j][a, b]
+            G[i, j] = s
+            G[j, i] = s
+    _, hi = _eig_bounds(G)
+    return up(arb(max(hi, 0.0)).sqrt())
+
+
+def _phi_mid(D: Sequence[arb_mat]) -> float:
+    """φ of the midpoint tensor in floating point (a guide, not a bound)."""
+    mid = np.array([[[float(D[i][a, b].mid()) for b in range(3)] for a in range(3)] for i in range(3)])
+    return float(phi_unit(mid)[0][0])
+
+
+def _phi_ub(
+    D: Sequence[arb_mat], target: float, guide: float | None = None, mv: tuple | None = None
+) -> float:
+    """Upper bound of ``φ = max_{‖e‖=1} ‖Σ e_i D_i‖`` over the ball tensor ``D``.
+
+    Refines the covering of the sphere (module docstring of :mod:`lyapforce.plant.proof`,
+    step 3) only until the bound is at most ``target`` or :data:`_PHI_CELLS` cells have been evaluated. ``guide`` (an
+    estimate of φ inside the box) decides whether refining can pay off. ``mv`` =
+    ``(centres, slopes, steps)``, when given, says that every ``D_i`` of the box also lies
+    in ``centres_i + Σ_n slopes_i[n] steps_n``: each cell's norm is then bounded through
+    :func:`_eig_bounds_mv`, whose eigenvalue enclosure is tight to first order (its width is
+    the first-order change of the eigenvalues, not the norm of the entries' radii).
+    """
+    coarse = _phi_frobenius(D)
+    if coarse <= target:
+        return coarse
+    # The covering cannot beat φ of the midpoint plus part of the radius: when that already
+    # exceeds the target the box must be split anyway, so the refinement is skipped (this
+    # only saves time; the bound returned is valid either way).
+    rad = math.sqrt(sum(float(D[i][a, b].rad()) ** 2 for i in range(3) for a in range(3) for b in range(3)))
+    if (_phi_mid(D) if guide is None else guide) + 0.5 * rad > target:
+        return coarse
+
+    def cell_bound(face: int, u0: float, u1: float, v0: float, v1: float) -> float:
+        uc, vc = 0.5 * (u0 + u1), 0.5 * (v0 + v1)  # dyadic: exact
+        c = [0.0, 0.0, 0.0]
+        c[face], c[(face + 1) % 3], c[(face + 2) % 3] = 1.0, uc, vc
+        L = D[0] * c[0] + D[1] * c[1] + D[2] * c[2]
+        norm_c = (arb(1) + arb(uc) * uc + arb(vc) * vc).sqrt()
+        half_diag_sq = (arb(u1 - u0) * (u1 - u0) + arb(v1 - v0) * (v1 - v0)) / 4
+        cos_delta = 1 - half_diag_sq / 2  # chord ≤ half-diagonal on the face plane (|a| ≥ 1)
+        if not cos_delta > 0:
+            return math.inf
+        norm = _norm_ub(L)
+        if mv is not None and up(arb(norm) / (norm_c * cos_delta)) > target:
+            # the first-order form only where the direct bound does not already suffice
+            cen, sl, st = mv
+            Lc = cen[0] * c[0] + cen[1] * c[1] + cen[2] * c[2]
+            Ls = [sl[0][n] * c[0] + sl[1][n] * c[1] + sl[2][n] * c[2] for n in range(len(st))]
+            lo, hi = _eig_bounds_mv(L, Lc, Ls, st, direct=False)
+            norm = min(norm, max(hi, -lo))
+        return up(arb(norm) / (norm_c * cos_delta))
+
+    heap: list[tuple[float, int, tuple[int, float, float, float, float]]] = []
+    count = 0
+    for f in range(3):
+        for u0, u1 in ((-1.0, 0.0), (0.0, 1.0)):
+            for v0, v1 in ((-1.0, 0.0), (0.0, 1.0)):
+                b = cell_bound(f, u0, u1, v0, v1)
+                count += 1
+                heapq.heappush(heap, (-b, count, (f, u0, u1, v0, v1)))
+    while count < _PHI_CELLS and -heap[0][0] > target:
+        _, _, (f, u0, u1, v0, v1) = heapq.heappop(heap)
+        um, vm = 0.5 * (u0 + u1), 0.5 * (v0 + v1)
+        for a0, a1 in ((u0, um), (um, u1)):
+            for b0, b1 in ((v0, vm), (vm, v1)):
+                count += 1
+                heapq.heappush(heap, (-cell_bound(f, a0, a1, b0, b1), count, (f, a0, a1, b0, b1)))
+    return min(coarse, -heap[0][0])
+
+
+def _intersect(A: arb_mat, B: arb_mat) -> arb_mat:
+    n, m = A.nrows(), A.ncols()
+    out = arb_mat(n, m)
+    for i in range(n):
+        for j in range(m):
+            a, b = A[i, j], B[i, j]
+            out[i, j] = a.intersection(b) if a.overlaps(b) else a
+    return out
