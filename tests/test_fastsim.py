@@ -30,6 +30,7 @@ from lyapforce.plant.robots import (
 from lyapforce.simulation import fastsim as _fastsim
 from lyapforce.simulation.simulate import (
     SensorModel,
+    _divergence_reason,
     _make_law,
     _run_compiled,
     _run_digital,
@@ -212,11 +213,11 @@ def test_other_chains_run_like_the_python_loop(name: str, controller: str) -> No
     fast = _run_compiled(robot, controller, GAINS, m_d, setup, h=5e-4, **common)
     # (the full law near a singular configuration may run away: then both stop at one sample)
     assert len(py.t) == len(fast.t) >= 100
-    assert (py.diverged, py.t_diverged) == (fast.diverged, fast.t_diverged)
-    for name_py, name_fast in (("q", "q"), ("qd", "qd"), ("x", "x"), ("f", "f"), ("tau", "tau"),
-                               ("integral", "integral")):
-        a, b = np.array(getattr(py, name_py)), np.array(getattr(fast, name_fast))
-        assert float(np.max(np.abs(a - b))) <= TRAJ_RTOL * max(float(np.max(np.abs(a))), 1e-300), name_py
+    assert type(py) is type(fast)  # both loops return the one record type
+    assert (_divergence_reason(py, x_inf), py.t_diverged) == (_divergence_reason(fast, x_inf), fast.t_diverged)
+    for name in ("q", "qd", "x", "f", "tau", "force_integral"):
+        a, b = np.array(getattr(py, name)), np.array(getattr(fast, name))
+        assert float(np.max(np.abs(a - b))) <= TRAJ_RTOL * max(float(np.max(np.abs(a))), 1e-300), name
 
 
 def test_point_model_runs_like_the_python_loop() -> None:

@@ -44,12 +44,13 @@ machine code (about 0.4 s).
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
 from lyapforce.derivation.results import control_laws
 from lyapforce.errors import interrupted
+from lyapforce.simulation.record import RunRecord
 
 __all__ = [
     "CompiledRun",
@@ -812,29 +813,8 @@ def _continuous(mdl, q0, qd0, integral0, xd0, xd1, t_switch, nrm, c0, k, f_d, x_
 
 
 # --------------------------------------------------------------------------- Python front
-class FastRecord(NamedTuple):
-    """Trajectories of a compiled run, trimmed to the samples recorded.
-
-    ``t`` (N,), ``q``, ``qd``, ``x``, ``xdot``, ``f``, ``f_measured``, ``tau``,
-    ``force_integral``, ``x_d`` (N, 3), ``J`` (N, 3, 3) as in ``simulate.SimulationResult``;
-    when the run diverged, ``t_diverged`` is the time of the failing sample and ``x_diverged``,
-    ``xdot_diverged`` its position and velocity (None otherwise).
-    """
-
-    t: Array
-    q: Array
-    qd: Array
-    x: Array
-    J: Array
-    xdot: Array
-    f: Array
-    f_measured: Array
-    tau: Array
-    force_integral: Array
-    x_d: Array
-    t_diverged: float | None
-    x_diverged: Array | None
-    xdot_diverged: Array | None
+#: The record of a compiled run: the one type both loops return (:mod:`lyapforce.simulation.record`).
+FastRecord = RunRecord
 
 
 def _record(out: tuple, dt: float) -> FastRecord:

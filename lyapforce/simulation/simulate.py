@@ -67,6 +67,7 @@ from lyapforce.errors import LyapforceError, SimulationError, SpecError
 from lyapforce.plant.robots import Robot
 from lyapforce.runtime.limits import check_simulation
 from lyapforce.runtime.options import merged_options
+from lyapforce.simulation.record import RunRecord
 from lyapforce.spec import Gains, Problem, RobotSpec, SensorSpec, check_delay_within_run, to_dict
 
 __all__ = [
@@ -813,7 +814,7 @@ def _engine_choice(engine: str, robot: Robot, plan: _Timing) -> str:
 def _run(
     robot: Robot, controller: str, gains: Gains, law: Law, ctx: _RunContext, plan: _Timing, *,
     engine: str, integrator: str,
-) -> _Record:
+) -> RunRecord:
     """Step 3 of :func:`simulate`: the run on its engine — compiled core, digital loop or continuous loop."""
     n, x0, k, f_d, x_inf, setup = ctx.n, ctx.x0, ctx.k, ctx.f_d, ctx.x_inf, ctx.setup
     if engine == "compiled":
@@ -911,6 +912,8 @@ def _make_law(robot: Robot, controller: str, gains: Gains, f_d: Array, m_d: floa
 
 @dataclass
 class _Record:
+    """The Python loops' samples as they are taken; :meth:`finish` gives the run's :class:`RunRecord`."""
+
     t: list[float] = field(default_factory=list)
     q: list[Array] = field(default_factory=list)
     qd: list[Array] = field(default_factory=list)
@@ -922,8 +925,9 @@ class _Record:
     tau: list[Array] = field(default_factory=list)
     integral: list[Array] = field(default_factory=list)
     xd: list[Array] = field(default_factory=list)
-    diverged: str | None = None
     t_diverged: float | None = None
+    x_diverged: Array | None = None
+    xdot_diverged: Array | None = None
 
     def add(self, t: float, q: Array, qd: Array, x: Array, J: Array, xdot: Array, f: Array,
             fm: Array, tau: Array, integral: Array, x_d: Array) -> None:
@@ -942,12 +946,27 @@ class _Record:
 
     def diverges(self, t: float, x: Array, xdot: Array, x_inf: Array, r2: float,
                  v2max: float) -> bool:
-        """Whether the sample at ``t`` fails the divergence test (recording why, when it does)."""
+        """Whether the sample at ``t`` fails the divergence test (recording where, when it does)."""
         ex = x - x_inf
         if ex @ ex < r2 and xdot @ xdot < v2max:  # False for NaN too
             return False
-        self.diverged, self.t_diverged = _divergence(x, xdot, x_inf), t
+        self.t_diverged, self.x_diverged, self.xdot_diverged = t, x, xdot
         return True
+
+    def finish(self) -> RunRecord:
+        """The samples as arrays: the record the compiled core returns too."""
+        return RunRecord(
+            np.asarray(self.t), np.array(self.q), np.array(self.qd), np.array(self.x), np.array(self.J),
+            np.array(self.xdot), np.array(self.f), np.array(self.fm), np.array(self.tau),
+            np.array(self.integral), np.array(self.xd), self.t_diverged, self.x_diverged, self.xdot_diverged,
+        )
+
+
+def _divergence_reason(rec: RunRecord, x_inf: Array) -> str | None:
+    """Why the run stopped early (None when it did not)."""
+    if rec.t_diverged is None:
+        return None
+    return _divergence(rec.x_diverged, rec.xdot_diverged, x_inf)
 
 
 def _sense(kin: Callable[[Array], tuple[Array, Array]], q: Array, qd: Array, n: Array, c0: float,
@@ -988,7 +1007,7 @@ def _run_digital(
     robot: Robot, law: Law, setup: _Setup, *, n: Array, x0: Array, k: float, f_d: Array,
     x_inf: Array, T: float, substeps: int, duration: float, integrator: str, sensor: SensorModel,
     cspec: Any = None, f_dn: float = 0.0,
-) -> _Record:
+) -> RunRecord:
     """Sample-by-sample loop: measure, control, hold tau over T, integrate the plant.
 
     The force integral follows ``cspec.integral`` (:class:`lyapforce.spec.ControllerSpec`):
@@ -1115,7 +1134,7 @@ def _run_digital(
                     a1 = accel(q, qd, tau)
                 qd = qd + h * a1
                 q = q + h * qd
-    return rec
+    return rec.finish()
 
 
 def _analog_period(q: Array, qd: Array, Xa: Array, tau: Array, h: float, substeps: int,
@@ -1154,7 +1173,7 @@ def _analog_period(q: Array, qd: Array, Xa: Array, tau: Array, h: float, substep
 def _run_continuous(
     robot: Robot, law: Law, setup: _Setup, *, n: Array, x0: Array, k: float, f_d: Array,
     x_inf: Array, h: float, duration: float, integrator: str,
-) -> _Record:
+) -> RunRecord:
     """Continuous-time controller: the force integral is a state; the law acts at every stage.
 
     :func:`lyapforce.simulation.fastsim.run` repeats this loop (and :func:`_run_digital`), compiled, on
@@ -1203,7 +1222,7 @@ def _run_continuous(
             qd = qd + h * a1
             q = q + h * qd
             integral = integral + h * i1
-    return rec
+    return rec.finish()
 
 
 def _engine_for(engine: str, robot: Robot) -> str:
@@ -1228,7 +1247,7 @@ def _run_compiled(
     robot: Robot, controller: str, gains: Gains, m_d: float | None, setup: _Setup, *, n: Array,
     x0: Array, k: float, f_d: Array, x_inf: Array, T: float, h: float, substeps: int,
     duration: float, integrator: str, sensor: SensorModel,
-) -> _Record:
+) -> RunRecord:
     """The loop of :func:`_run_digital` (T > 0) or :func:`_run_continuous`, compiled."""
     from lyapforce.simulation import fastsim as _fastsim
 
@@ -1246,12 +1265,7 @@ def _run_compiled(
         )
     else:
         fr = _fastsim.run(model, t_switch=setup.t_switch, h=h, steps=int(round(duration / h)), **common)
-    rec = _Record(t=fr.t.tolist(), q=fr.q, qd=fr.qd, x=fr.x, J=fr.J, xdot=fr.xdot, f=fr.f,
-                  fm=fr.f_measured, tau=fr.tau, integral=fr.force_integral, xd=fr.x_d)
-    if fr.t_diverged is not None:
-        rec.diverged = _divergence(fr.x_diverged, fr.xdot_diverged, x_inf)
-        rec.t_diverged = fr.t_diverged
-    return rec
+    return fr
 
 
 def _loss_time(t: Array, in_contact: Array) -> float:
@@ -1273,20 +1287,18 @@ def _operational_inertia(robot: Robot, q: Array, J: Array) -> Array:
 
 
 def _assemble(
-    robot: Robot, problem: Problem, rec: _Record, *, gains: Gains, rho: float | None,
+    robot: Robot, problem: Problem, rec: RunRecord, *, gains: Gains, rho: float | None,
     controller: str, scenario: str, n: Array, x0: Array, k: float, f_dn: float, x_inf: Array,
     f_inf: Array, T: float, h: float, integrator: str, wall: float, t_event: float,
     compute_lyapunov: bool, engine: str = "python",
 ) -> SimulationResult:
-    if not rec.t:
+    reason = _divergence_reason(rec, x_inf)
+    if not len(rec.t):
         raise SimulationError(
-            f"the run diverged at its first sample ({rec.diverged}); check the start configuration."
+            f"the run diverged at its first sample ({reason}); check the start configuration."
         )
-    t = np.asarray(rec.t)
-    q, qd = np.array(rec.q), np.array(rec.qd)
-    x, xdot, J = np.array(rec.x), np.array(rec.xdot), np.array(rec.J)
-    f, fm, tau = np.array(rec.f), np.array(rec.fm), np.array(rec.tau)
-    integral, x_d = np.array(rec.integral), np.array(rec.xd)
+    t, q, qd, x, xdot, J = rec.t, rec.q, rec.qd, rec.x, rec.xdot, rec.J
+    f, fm, tau, integral, x_d = rec.f, rec.f_measured, rec.tau, rec.force_integral, rec.x_d
     u = np.linalg.solve(np.swapaxes(J, 1, 2), tau[..., None])[..., 0]  # u = J^{-T} tau (3d)
 
     V = None
@@ -1302,7 +1314,7 @@ def _assemble(
     err = np.abs(fn - f_dn)
     band = max(tol.SETTLING_FORCE_RTOL * f_dn, tol.SETTLING_FORCE_ATOL)
     outside = np.nonzero(after & (err > band))[0]
-    if rec.diverged is not None:
+    if reason is not None:
         settling = None
     elif outside.size == 0:
         settling = 0.0
@@ -1320,12 +1332,12 @@ def _assemble(
         scale = max(float(np.max(np.abs(Va))), np.finfo(float).tiny)
         v_max_increase = float(max(np.max(np.diff(Va)), 0.0) / scale)
         proof_applies = (
-            T == 0 and controller == "paper" and rec.diverged is None
+            T == 0 and controller == "paper" and reason is None
             and bool(np.all(delta[after] >= -tol.CONTACT_DEPTH_ATOL))
         )
         if proof_applies:
             v_nonincreasing = v_max_increase <= tol.V_INCREASE_RTOL
-    diverged = rec.diverged is not None
+    diverged = reason is not None
     converged = (
         not diverged
         and ferr <= tol.FINAL_FORCE_RTOL * max(f_dn, 1.0)
@@ -1344,7 +1356,7 @@ def _assemble(
         v_nonincreasing=v_nonincreasing,
         v_max_increase=v_max_increase,
         diverged=diverged,
-        divergence_reason=rec.diverged,
+        divergence_reason=reason,
         divergence_time=rec.t_diverged,
         converged=bool(converged),
         peak_force=float(max(0.0, np.max(fn))),
