@@ -134,7 +134,23 @@ from lyapforce.errors import (
     SpecError,
 )
 from lyapforce.plant.bounds import BoundsResult, compute_bounds, phi_unit
-from lyapforce.plant.intervals import ChainEvaluator, QMat, chain_from_pinocchio, down, hull, up
+from lyapforce.plant.intervals import (
+    ChainEvaluator,
+    QMat,
+    _eig_bounds,
+    _eig_bounds_mv,
+    _intersect,
+    _pencil_bounds,
+    _phi_frobenius,
+    _phi_mid,
+    _phi_ub,
+    _sigma_min_lb,
+    _sigma_min_lb_mv,
+    chain_from_pinocchio,
+    down,
+    hull,
+    up,
+)
 from lyapforce.plant.robots import PinocchioRobot, PointRobot, Robot
 from lyapforce.runtime.forkmap import fork_map
 from lyapforce.runtime.options import merged_options
@@ -171,7 +187,6 @@ DEFAULT_TIME_LIMIT = 120.0
 #: Longest budget a proof accepts, s (ten days): a longer (or infinite) one is refused.
 MAX_TIME_LIMIT = 864000.0
 
-_PHI_CELLS = 80  # sphere cells evaluated at most per box for the fine Φ bound
 _MIN_WIDTH_RTOL = 1e-6  # boxes are not split below this fraction of the initial box's largest edge
 _QUANTITIES = ("lambda_min", "lambda_max", "phi", "sigma_min_J")
 
@@ -347,300 +362,7 @@ class ProvenBounds:
         return "\n".join(lines)
 
 
-# --------------------------------------------------------------------------- eigenvalue bounds
-def _sym_parts(A: arb_mat) -> tuple[np.ndarray, arb]:
-    """Exactly symmetric float midpoint ``S`` of a ball matrix and ``r ≥ ‖A' − S‖₂``.
-
-    Valid for every *symmetric* ``A'`` in the ball ``A`` (entries ``(i, j)`` and ``(j, i)``
-    both contain ``A'_ij``, so their intersection does).
-    """
-    n = A.nrows()
-    S = np.empty((n, n))
-    R = [[arb(0)] * n for _ in range(n)]
-    for i in range(n):
-        for j in range(i, n):
-            a = A[i, j]
-            if i != j and a.overlaps(A[j, i]):
-                a = a.intersection(A[j, i])
-            m = float(a.mid())
-            S[i, j] = S[j, i] = m
-            r = (a - m).abs_upper()
-            R[i][j] = R[j][i] = r
-    fro = arb(0)
-    row_max = arb(0)
-    for i in range(n):
-        row = arb(0)
-        for j in range(n):
-            fro += R[i][j] * R[i][j]
-            row += R[i][j]
-        row_max = row_max.max(row)
-    bound = fro.sqrt().upper().min(row_max)
-    return S, arb(up(bound))
-
-
-def _pd(A: list[list[arb]]) -> bool:
-    """Sylvester's criterion in ball arithmetic: True only if ``A`` is certainly positive definite."""
-    n = len(A)
-    if n >= 1 and not A[0][0] > 0:
-        return False
-    if n >= 2 and not (A[0][0] * A[1][1] - A[0][1] * A[1][0]) > 0:
-        return False
-    if n >= 3 and not arb_mat(A).det() > 0:
-        return False
-    return True
-
-
-def _lambda_max_of(S: np.ndarray, approx: float) -> arb:
-    """An exact ``μ`` with ``λ_max(S) ≤ μ`` for a float symmetric matrix (proved, not estimated)."""
-    n = len(S)
-    scale = max(float(np.abs(S).max()), 1e-300)
-    for e in (2.0**-40, 2.0**-30, 2.0**-20, 2.0**-10):
-        mu = approx + e * scale
-        A = [[(arb(mu) if i == j else arb(0)) - S[i, j] for j in range(n)] for i in range(n)]
-        if _pd(A):
-            return arb(mu)
-    # Gershgorin discs: always valid, rarely needed (clustered eigenvalues).
-    g = arb(-math.inf)
-    for i in range(n):
-        ri = arb(S[i, i])
-        for j in range(n):
-            if j != i:
-                ri += abs(arb(S[i, j]))
-        g = g.max(ri)
-    return arb(up(g))
-
-
-def _eig_bounds(A: arb_mat) -> tuple[float, float]:
-    """``(lo, hi)`` with ``lo ≤ λ_min(A') ≤ λ_max(A') ≤ hi`` for every symmetric ``A'`` in ``A``."""
-    S, r = _sym_parts(A)
-    if not np.all(np.isfinite(S)):
-        return -math.inf, math.inf
-    w = np.linalg.eigvalsh(S)
-    hi = _lambda_max_of(S, float(w[-1])) + r
-    lo = -_lambda_max_of(-S, float(-w[0])) - r
-    return down(lo), up(hi)
-
-
-def _scale_ratio(si: float, sj: float) -> arb:
-    """``si / sj`` as a ball that contains the exact quotient of the two floats (outward rounding,
-    as everywhere in the proof: a float quotient could round the disc's radius down)."""
-    return arb(si) / arb(sj)
-
-
-#: The scalings α of :func:`_gershgorin`, each with the balls of ``α / 1`` and ``1 / α``.
-_GERSHGORIN_SCALES = {a: (_scale_ratio(a, 1.0), _scale_ratio(1.0, a)) for a in (1.0, 0.3, 0.1, 0.03, 0.01, 0.003)}
-
-
-def _gershgorin(T: arb_mat, k: int, lower: bool) -> float:
-    """Gershgorin bound on the eigenvalues of every (real-spectrum) matrix in the ball ``T``,
-    after the similarity ``diag(α e_k + (1 − e_k)) T diag(...)⁻¹`` (best of a few α): a
-    lower bound of λ_min if ``lower`` else an upper bound of λ_max."""
-    n = T.nrows()
-    best = -math.inf if lower else math.inf
-    for ratio_k, ratio_other in _GERSHGORIN_SCALES.values():
-        val = math.inf if lower else -math.inf
-        for i in range(n):
-            r = arb(0)
-            for j in range(n):
-                if j != i:
-                    # s_i / s_j with s = α e_k + (1 − e_k): α (i = k), 1/α (j = k), else 1
-                    a = abs(T[i, j])
-                    r += a * ratio_k if i == k else (a * ratio_other if j == k else a)
-            if lower:
-                val = min(val, down(T[i, i] - r.upper()))
-            else:
-                val = max(val, up(T[i, i] + r.upper()))
-        best = max(best, val) if lower else min(best, val)
-    return best
-
-
-def _eig_bounds_mv(
-    box: arb_mat, centre: arb_mat, slopes: Sequence[arb_mat], steps: Sequence[arb],
-    direct: bool = True,
-) -> tuple[float, float]:
-    """``(lo, hi)`` bracketing the eigenvalues of every symmetric ``A`` in ``box`` that also lies in
-    the mean-value set ``centre + Σ_n slopes_n steps_n``; tight to first order.
-
-    With ``V`` the floating-point eigenvectors of the midpoint, ``T = Vᵀ A V`` is enclosed as
-    ``VᵀCV + Σ_n (VᵀG_nV) steps_n``: its diagonal radii are then the first-order changes of the
-    eigenvalues themselves. Gershgorin discs (scaled, second order in the off-diagonal part)
-    bound the eigenvalues of ``T``; Ostrowski's theorem (``λ_k(VᵀAV) = θ_k λ_k(A)`` with
-    ``θ_k`` between the extreme eigenvalues of ``VᵀV``) carries them back to ``A``.
-    Falls back to :func:`_eig_bounds` when that is tighter (``direct=False``: that bound is
-    not computed, and ``(-inf, inf)`` stands for it).
-    """
-    lo0, hi0 = _eig_bounds(box) if direct else (-math.inf, math.inf)
-    S, _ = _sym_parts(centre)
-    if not np.all(np.isfinite(S)):
-        return lo0, hi0
-    w, Vf = np.linalg.eigh(S)
-    V = arb_mat([[float(v) for v in row] for row in Vf])
-    Vt = V.transpose()
-    T = Vt * centre * V
-    for G, st in zip(slopes, steps, strict=True):
-        T = T + (Vt * G * V) * st
-    T = _intersect(T, Vt * box * V)
-    E = Vt * V
-    eta = arb(0)
-    for i in range(3):
-        for j in range(3):
-            e = E[i, j] - (1 if i == j else 0)
-            eta += e * e
-    eta = arb(up(eta.sqrt()))
-    if not eta < 0.5:
-        return lo0, hi0
-    lo_t = arb(_gershgorin(T, 0, True))
-    hi_t = arb(_gershgorin(T, T.nrows() - 1, False))
-    lo = lo_t / (1 + eta) if lo_t > 0 else lo_t / (1 - eta)
-    hi = hi_t / (1 - eta) if hi_t > 0 else hi_t / (1 + eta)
-    return max(lo0, down(lo)), min(hi0, up(hi))
-
-
-def _sigma_min_lb(J: arb_mat) -> float:
-    """A lower bound of σ_min over every matrix in the ball ``J`` (Weyl for singular values)."""
-    n = J.nrows()
-    Jm = np.array([[float(J[i, j].mid()) for j in range(n)] for i in range(n)])
-    if not np.all(np.isfinite(Jm)):
-        return -math.inf
-    Ja = arb_mat([[float(v) for v in row] for row in Jm])
-    lo, _ = _eig_bounds(Ja.transpose() * Ja)
-    s = down(arb(max(lo, 0.0)).sqrt())
-    R = [[(J[i, j] - Jm[i, j]).abs_upper() for j in range(n)] for i in range(n)]
-    fro = arb(0)
-    for i in range(n):
-        for j in range(n):
-            fro += R[i][j] * R[i][j]
-    return down(arb(s) - fro.sqrt())
-
-
-def _orth_defect(V: arb_mat) -> arb:
-    """``η ≥ ‖VᵀV − I‖₂`` (Frobenius), so that the singular values of V lie in ``[√(1−η), √(1+η)]``."""
-    E = V.transpose() * V
-    eta = arb(0)
-    for i in range(E.nrows()):
-        for j in range(E.ncols()):
-            e = E[i, j] - (1 if i == j else 0)
-            eta += e * e
-    return arb(up(eta.sqrt()))
-
-
-def _sigma_min_lb_mv(
-    box: arb_mat, centre: arb_mat, slopes: Sequence[arb_mat], steps: Sequence[arb]
-) -> float:
-    """Lower bound of σ_min over the ball ``box`` met with the mean-value set, tight to first order.
-
-    ``T = Uᵀ J V`` with the floating-point SVD of the centre: ``σ_min(T) ≥ min_i |T_ii| −
-    ‖offdiag T‖_F`` (Weyl), and ``σ_min(J) ≥ σ_min(T) / (σ_max(U) σ_max(V))``.
-    """
-    base = _sigma_min_lb(box)
-    Cm = np.array([[float(centre[i, j].mid()) for j in range(3)] for i in range(3)])
-    if not np.all(np.isfinite(Cm)):
-        return base
-    Uf, _sv, Vtf = np.linalg.svd(Cm)
-    U = arb_mat([[float(v) for v in row] for row in Uf])
-    V = arb_mat([[float(v) for v in row] for row in Vtf.T])
-    Ut = U.transpose()
-    T = Ut * centre * V
-    for G, st in zip(slopes, steps, strict=True):
-        T = T + (Ut * G * V) * st
-    T = _intersect(T, Ut * box * V)
-    eu, ev = _orth_defect(U), _orth_defect(V)
-    if not (eu < 0.5 and ev < 0.5):
-        return base
-    diag = min(down(abs(T[i, i]).lower()) if not T[i, i].contains(0) else 0.0 for i in range(3))
-    off = arb(0)
-    for i in range(3):
-        for j in range(3):
-            if i != j:
-                a = abs(T[i, j]).upper()
-                off += a * a
-    sig_t = arb(diag) - off.sqrt()
-    scale = ((1 + eu) * (1 + ev)).sqrt()
-    return max(base, down(sig_t / scale) if sig_t > 0 else down(sig_t))
-
-
-def _pencil_bounds(
-    gen: tuple, lam_lo: float, lam_hi: float, centre_B: arb_mat, targets: tuple[float, float]
-) -> tuple[float, float]:
-    """Sharpen ``(lam_lo, lam_hi)`` for ``B = J^{-T} B_Q J^{-1}`` without inverting J.
-
-    ``λ_min(B) > μ`` iff ``B_Q − μ JᵀJ ≻ 0`` and ``λ_max(B) < μ`` iff ``μ JᵀJ − B_Q ≻ 0``
-    (congruence by J, Sylvester's law of inertia). These matrices are polynomials in ``J``
-    and ``B_Q``: ``gen = (J, B_Q)`` are their second-order forms over the joint box
-    (:class:`lyapforce.plant.intervals.QMat`), so ``B_Q − μ JᵀJ`` is formed with its exact
-    Taylor coefficients and a third-order remainder, free of the inverse of J, and its eigenvalues bounded
-    by :func:`_eig_bounds_mv`. ``targets`` (the values the search needs) are tried
-    first, then a few bisection steps towards the centre's eigenvalues; the sharpest proved
-    ``μ`` is kept (on a box that must be split anyway these steps do not change the search's
-    outcome, but they keep the bounds reported when a budget runs out tight: measured on the
-    default UR5 box, λ_m's gap after 10 000 boxes was 143 % with them and 440 % without).
-    """
-    Jf, Mf = gen
-    S, _ = _sym_parts(centre_B)
-    if not np.all(np.isfinite(S)):
-        return lam_lo, lam_hi
-    w = np.linalg.eigvalsh(S)
-    JtJ = Jf.transpose() * Jf
-
-    def positive(mu: float, sign: float) -> bool:
-        A = (Mf - JtJ * arb(mu)) * arb(sign)
-        Ab = A.enclosure()
-        lo, _ = _eig_bounds_mv(Ab, A.mv_centre(), A.l, A.dq, direct=False)
-        return lo > 0.0 or _eig_bounds(Ab)[0] > 0.0  # the direct bound only when needed
-
-    def sharpen(bound: float, est: float, target: float, sign: float) -> float:
-        # prove μ = target if it lies between the direct bound and the estimate, then
-        # bisect (a few steps) towards the estimate if it passed, towards the bound if not
-        if not (sign * (est - bound) > 0) or sign * (bound - target) >= 0:
-            return bound  # nothing to gain, or already good enough
-        good, bad = bound, est
-        mu = target if sign * (target - bound) > 0 and sign * (est - target) > 0 else 0.5 * (bound + est)
-        for _ in range(3):
-            if positive(mu, sign):
-                good = mu
-            else:
-                bad = mu
-            mu = 0.5 * (good + bad)
-        return good
-
-    lo_best = sharpen(lam_lo, float(w[0]), targets[0], 1.0)
-    hi_best = sharpen(lam_hi, float(w[-1]), targets[1], -1.0)
-    return lo_best, hi_best
-
-
-def _norm_ub(A: arb_mat) -> float:
-    """Upper bound of the spectral norm over the symmetric matrices in ``A``: ``μ + ‖R‖₂`` with
-    ``μI ± S ≻ 0`` proved for the midpoint ``S``."""
-    S, r = _sym_parts(A)
-    if not np.all(np.isfinite(S)):
-        return math.inf
-    w = np.linalg.eigvalsh(S)
-    mu = float(np.max(np.abs(w))) * (1.0 + 2.0**-40) + 1e-300
-    m = arb(mu)
-    n = len(S)
-    plus = [[(m if i == j else arb(0)) - S[i, j] for j in range(n)] for i in range(n)]
-    minus = [[(m if i == j else arb(0)) + S[i, j] for j in range(n)] for i in range(n)]
-    if _pd(plus) and _pd(minus):
-        return up(m + r)
-    lo, hi = _eig_bounds(A)
-    return max(hi, -lo)
-
-
-def _phi_frobenius(D: Sequence[arb_mat]) -> float:
-    """``φ ≤ ‖[vec D_1, vec D_2, vec D_3]‖₂`` (as ``‖·‖₂ ≤ ‖·‖_F``)."""
-    G = arb_mat(3, 3)
-    for i in range(3):
-        for j in range(i, 3):
-            s = arb(0)
-            for a in range(3):
-                for b in range(3):
-                    s += D[i][a, b] * D[j][a, b]
-            G[i, j] = s
-            G[j, i] = s
-    _, hi = _eig_bounds(G)
-    return up(arb(max(hi, 0.0)).sqrt())
-
-
+# --------------------------------------------------------------------------- search guides (floating point)
 def _phi_ascent(dB: np.ndarray, e0: np.ndarray, iters: int = 10) -> tuple[float, np.ndarray]:
     """φ of one float tensor ``dB`` (3, 3, 3) by the alternating ascent of
     :func:`lyapforce.plant.bounds.phi_unit` from the unit direction ``e0`` (a guide, not a bound).
@@ -662,73 +384,6 @@ def _phi_ascent(dB: np.ndarray, e0: np.ndarray, iters: int = 10) -> tuple[float,
     return best, best_e
 
 
-def _phi_mid(D: Sequence[arb_mat]) -> float:
-    """φ of the midpoint tensor in floating point (a guide, not a bound)."""
-    mid = np.array([[[float(D[i][a, b].mid()) for b in range(3)] for a in range(3)] for i in range(3)])
-    return float(phi_unit(mid)[0][0])
-
-
-def _phi_ub(
-    D: Sequence[arb_mat], target: float, guide: float | None = None, mv: tuple | None = None
-) -> float:
-    """Upper bound of ``φ = max_{‖e‖=1} ‖Σ e_i D_i‖`` over the ball tensor ``D``.
-
-    Refines the covering of the sphere (see the module docstring) only until the bound is
-    at most ``target`` or :data:`_PHI_CELLS` cells have been evaluated. ``guide`` (an
-    estimate of φ inside the box) decides whether refining can pay off. ``mv`` =
-    ``(centres, slopes, steps)``, when given, says that every ``D_i`` of the box also lies
-    in ``centres_i + Σ_n slopes_i[n] steps_n``: each cell's norm is then bounded through
-    :func:`_eig_bounds_mv`, whose eigenvalue enclosure is tight to first order (its width is
-    the first-order change of the eigenvalues, not the norm of the entries' radii).
-    """
-    coarse = _phi_frobenius(D)
-    if coarse <= target:
-        return coarse
-    # The covering cannot beat φ of the midpoint plus part of the radius: when that already
-    # exceeds the target the box must be split anyway, so the refinement is skipped (this
-    # only saves time; the bound returned is valid either way).
-    rad = math.sqrt(sum(float(D[i][a, b].rad()) ** 2 for i in range(3) for a in range(3) for b in range(3)))
-    if (_phi_mid(D) if guide is None else guide) + 0.5 * rad > target:
-        return coarse
-
-    def cell_bound(face: int, u0: float, u1: float, v0: float, v1: float) -> float:
-        uc, vc = 0.5 * (u0 + u1), 0.5 * (v0 + v1)  # dyadic: exact
-        c = [0.0, 0.0, 0.0]
-        c[face], c[(face + 1) % 3], c[(face + 2) % 3] = 1.0, uc, vc
-        L = D[0] * c[0] + D[1] * c[1] + D[2] * c[2]
-        norm_c = (arb(1) + arb(uc) * uc + arb(vc) * vc).sqrt()
-        half_diag_sq = (arb(u1 - u0) * (u1 - u0) + arb(v1 - v0) * (v1 - v0)) / 4
-        cos_delta = 1 - half_diag_sq / 2  # chord ≤ half-diagonal on the face plane (|a| ≥ 1)
-        if not cos_delta > 0:
-            return math.inf
-        norm = _norm_ub(L)
-        if mv is not None and up(arb(norm) / (norm_c * cos_delta)) > target:
-            # the first-order form only where the direct bound does not already suffice
-            cen, sl, st = mv
-            Lc = cen[0] * c[0] + cen[1] * c[1] + cen[2] * c[2]
-            Ls = [sl[0][n] * c[0] + sl[1][n] * c[1] + sl[2][n] * c[2] for n in range(len(st))]
-            lo, hi = _eig_bounds_mv(L, Lc, Ls, st, direct=False)
-            norm = min(norm, max(hi, -lo))
-        return up(arb(norm) / (norm_c * cos_delta))
-
-    heap: list[tuple[float, int, tuple[int, float, float, float, float]]] = []
-    count = 0
-    for f in range(3):
-        for u0, u1 in ((-1.0, 0.0), (0.0, 1.0)):
-            for v0, v1 in ((-1.0, 0.0), (0.0, 1.0)):
-                b = cell_bound(f, u0, u1, v0, v1)
-                count += 1
-                heapq.heappush(heap, (-b, count, (f, u0, u1, v0, v1)))
-    while count < _PHI_CELLS and -heap[0][0] > target:
-        _, _, (f, u0, u1, v0, v1) = heapq.heappop(heap)
-        um, vm = 0.5 * (u0 + u1), 0.5 * (v0 + v1)
-        for a0, a1 in ((u0, um), (um, u1)):
-            for b0, b1 in ((v0, vm), (vm, v1)):
-                count += 1
-                heapq.heappush(heap, (-cell_bound(f, a0, a1, b0, b1), count, (f, a0, a1, b0, b1)))
-    return min(coarse, -heap[0][0])
-
-
 # --------------------------------------------------------------------------- plants
 @dataclass(frozen=True, eq=False)
 class _Enclosure:
@@ -743,16 +398,6 @@ class _Enclosure:
     pencil: tuple | None = None  # second-order forms (J, B_Q) for _pencil_bounds
     maps_inside: bool = False  # fk of the whole box is proved to lie in W
     D_mv: tuple | None = None  # (centres, slopes, steps): D_i ∈ centres_i + Σ slopes_i[n] steps_n
-
-
-def _intersect(A: arb_mat, B: arb_mat) -> arb_mat:
-    n, m = A.nrows(), A.ncols()
-    out = arb_mat(n, m)
-    for i in range(n):
-        for j in range(m):
-            a, b = A[i, j], B[i, j]
-            out[i, j] = a.intersection(b) if a.overlaps(b) else a
-    return out
 
 
 def _operational(J: arb_mat, M: arb_mat, dJ, dM) -> tuple[arb_mat, arb_mat, tuple[arb_mat, ...]]:  # noqa: ANN001
@@ -1272,61 +917,104 @@ def proven_bounds(
     """
     _opts = merged_options(ProofSettings, options, settings, owner='proven_bounds')
     tol, max_boxes, time_limit, run_sampled = _opts.tol, _opts.max_boxes, _opts.time_limit, _opts.run_sampled
-    workers,  = _opts.workers,
     t0 = time.perf_counter()
-    check_budget(tol, time_limit, max_boxes)
+    ws, xi, ball_inside = _validated_inputs(workspace, branch, e_max, x_inf, tol, time_limit, max_boxes)
     tol = _check_tol(tol)
+    if ws.branch == WORST and isinstance(robot, PinocchioRobot):
+        return _worst_over_branches(
+            robot, ws, em=ws.e_max, x_inf=x_inf, tol=tol, max_boxes=max_boxes, t0=t0,
+            time_limit=float(time_limit), run_sampled=run_sampled, workers=_opts.workers,
+        )
+    plant = _plant_for(robot, ws)
+    s = _Search(robot=robot, plant=plant, ws=ws, tol=tol, t0=t0, x_inf=xi, ball_inside=ball_inside)
+    _seed_attained(s, sampled, run_sampled, attained)
+    done = _branch_and_bound(s, max_boxes, float(time_limit))
+    return _assemble(s, done)
+
+
+# --------------------------------------------------------------------------- the steps of proven_bounds
+def _validated_inputs(
+    workspace: Workspace, branch: str | None, e_max: float | None, x_inf: Sequence[float] | None,
+    tol: float, time_limit: float, max_boxes: int,
+) -> tuple[Workspace, Vec3 | None, bool | None]:
+    """Step 1 of :func:`proven_bounds`: the budget, the box (with ``branch`` and ``e_max`` set) and ``x_inf``.
+
+    Returns the box to prove over, ``x_inf`` as a tuple (or None) and whether the error ball
+    lies inside the box (None without ``x_inf``; a ball leaving the box is refused).
+    """
+    check_budget(tol, time_limit, max_boxes)
     if not isinstance(workspace, Workspace):
         raise SpecError("workspace", f"expected a Workspace, got {type(workspace).__name__}.")
     br = workspace.branch if branch is None else str(branch)
     em = workspace.e_max if e_max is None else float(e_max)
     ws = dataclasses.replace(workspace, branch=br, e_max=em)
+    if x_inf is None:
+        return ws, None, None
+    xv = np.asarray(x_inf, dtype=float)
+    if xv.shape != (3,) or not np.all(np.isfinite(xv)):
+        raise SpecError("x_inf", f"expected three finite coordinates (m), got {x_inf!r}.")
+    xi: Vec3 = tuple(float(v) for v in xv)  # type: ignore[assignment]
+    ball_inside = ws.ball_overshoot(xi) <= 0.0
+    if not ball_inside:
+        raise SpecError(
+            "x_inf",
+            f"the error ball ‖x − x∞‖ ≤ e_max = {em:g} m around x∞ = {list(xi)} m leaves "
+            f"the box {list(ws.lower)} .. {list(ws.upper)} m, so bounds over the box do not cover "
+            "the motion; enlarge the box or lower e_max.",
+        )
+    return ws, xi, ball_inside
+
+
+def _plant_for(robot: Robot, ws: Workspace) -> _ChainPlant | _PointPlant:
+    """Step 2: the searched plant for one branch (``ws.branch``) — joint boxes, or boxes of W for the point model."""
     lo = np.asarray(ws.lower, dtype=float)
     hi = np.asarray(ws.upper, dtype=float)
-    ball_inside: bool | None = None
-    xi: Vec3 | None = None
-    if x_inf is not None:
-        xv = np.asarray(x_inf, dtype=float)
-        if xv.shape != (3,) or not np.all(np.isfinite(xv)):
-            raise SpecError("x_inf", f"expected three finite coordinates (m), got {x_inf!r}.")
-        xi = tuple(float(v) for v in xv)  # type: ignore[assignment]
-        ball_inside = ws.ball_overshoot(xi) <= 0.0
-        if not ball_inside:
-            raise SpecError(
-                "x_inf",
-                f"the error ball ‖x − x∞‖ ≤ e_max = {em:g} m around x∞ = {list(xi)} m leaves "
-                f"the box {list(ws.lower)} .. {list(ws.upper)} m, so bounds over the box do not cover "
-                "the motion; enlarge the box or lower e_max.",
-            )
-
-    if br == WORST and isinstance(robot, PinocchioRobot):
-        return _worst_over_branches(
-            robot, ws, em=em, x_inf=x_inf, tol=tol, max_boxes=max_boxes, t0=t0,
-            time_limit=float(time_limit), run_sampled=run_sampled, workers=workers,
-        )
     if isinstance(robot, PointRobot):
-        plant: _ChainPlant | _PointPlant = _PointPlant(robot, lo, hi)
-    elif isinstance(robot, PinocchioRobot):
-        plant = _ChainPlant(robot, br, lo, hi)
-    else:
-        raise RobotModelError(
-            f"proven bounds need a Pinocchio model or the point model, got {type(robot).__name__}."
-        )
+        return _PointPlant(robot, lo, hi)
+    if isinstance(robot, PinocchioRobot):
+        return _ChainPlant(robot, ws.branch, lo, hi)
+    raise RobotModelError(
+        f"proven bounds need a Pinocchio model or the point model, got {type(robot).__name__}."
+    )
 
-    notes: list[str] = []
-    # ``att`` is what the stopping rule counts as attained (``attained`` included); ``own`` is
-    # what this branch itself attained (its sampled estimate and box centres), which the
-    # result reports with its gaps.
-    att, own = _Attained(), _Attained()
+
+@dataclass(eq=False)
+class _Search:
+    """One branch's branch-and-bound: what it searches and what it has found so far.
+
+    ``att`` is what the stopping rule counts as attained (``attained`` included); ``own`` is
+    what this branch itself attained (its sampled estimate and box centres), which the
+    result reports with its gaps. ``count`` is the number of boxes evaluated.
+    """
+
+    robot: Robot
+    plant: _ChainPlant | _PointPlant
+    ws: Workspace
+    tol: float
+    t0: float
+    x_inf: Vec3 | None
+    ball_inside: bool | None
+    att: _Attained = field(default_factory=lambda: _Attained())
+    own: _Attained = field(default_factory=lambda: _Attained())
+    sampled: BoundsResult | None = None
+    notes: list[str] = field(default_factory=list)
+    count: int = 0
+
+
+def _seed_attained(
+    s: _Search, sampled: BoundsResult | None, run_sampled: bool, attained: Sequence[float] | None
+) -> None:
+    """Step 3: the values attained before the search — the sampled estimate's and ``attained``."""
     if sampled is None and run_sampled:
         try:
-            sampled = compute_bounds(robot, ws, show_progress=False)
+            sampled = compute_bounds(s.robot, s.ws, show_progress=False)
         except SingularWorkspaceError as exc:
-            notes.append(f"the sampled estimate refused the box ({exc}); compared with box centres only")
+            s.notes.append(f"the sampled estimate refused the box ({exc}); compared with box centres only")
             sampled = None
+    s.sampled = sampled
     if sampled is not None:
         # raw attained values (before any safety factor), φ per unit error
-        s_em = sampled.workspace.e_max if sampled.workspace is not None else em
+        s_em = sampled.workspace.e_max if sampled.workspace is not None else s.ws.e_max
         sf = sampled.safety_factor
         seen = (
             sampled.lambda_min_at.value if sampled.lambda_min_at is not None
@@ -1335,146 +1023,162 @@ def proven_bounds(
             (sampled.phi_at.value if sampled.phi_at is not None else sampled.phi / sf) / s_em,
             sampled.sigma_min_J if sampled.sigma_min_J is not None else math.inf,
         )
-        att.update(*seen)
-        own.update(*seen)
-
+        s.att.update(*seen)
+        s.own.update(*seen)
     if attained is not None:
         floor = [float(v) for v in attained]
         if len(floor) != 4 or not all(math.isfinite(v) and v > 0 for v in floor):
             raise SpecError("attained", f"expected four finite values > 0, got {attained!r}.")
-        att.update(*floor)
+        s.att.update(*floor)
 
-    deadline = t0 + float(time_limit)
+
+def _attain(s: _Search, b: _Box) -> None:
+    """Record the plant's values at the box centre (as attained when it lies in the workspace).
+
+    φ at the centre (a 1 ms floating-point search) is left to :func:`_attain_phi`, which is
+    called only when the box's φ bound exceeds the attained φ: otherwise the centre's φ
+    (at most the bound) could not raise it.
+    """
+    q, _x, inside = s.plant.centre(b.lo, b.hi)
+    try:
+        J, _Ji, Bf, dB, _ = s.robot._point_data(q)
+    except np.linalg.LinAlgError:
+        return
+    b.dB_centre = dB
+    if inside:
+        w = np.linalg.eigvalsh(Bf)
+        sg = float(np.linalg.svd(J, compute_uv=False)[-1])
+        b.sigma_centre = sg
+        b.centre_inside = True
+        s.att.update(float(w[0]), float(w[-1]), 0.0, sg)
+        s.own.update(float(w[0]), float(w[-1]), 0.0, sg)
+
+
+def _attain_phi(s: _Search, b: _Box) -> float:
+    """φ at the box centre (computed once), recorded as attained when the centre is in W."""
+    if math.isnan(b.phi_centre) and b.dB_centre is not None:
+        if b.phi_dir is None:
+            ph, e = phi_unit(b.dB_centre)
+            b.phi_centre, b.phi_dir = float(ph[0]), e[0]
+        else:  # ascent from the parent's maximising direction: ~15x cheaper
+            b.phi_centre, b.phi_dir = _phi_ascent(b.dB_centre, b.phi_dir)
+        if b.centre_inside:
+            s.att.phi = max(s.att.phi, b.phi_centre)
+            s.own.phi = max(s.own.phi, b.phi_centre)
+    return b.phi_centre
+
+
+def _evaluate(s: _Search, b: _Box) -> bool:
+    """Bound the box; False when it certainly misses the workspace."""
+    att, tol = s.att, s.tol
+    s.count += 1
+    if not b.maps_inside:
+        # (inside a box whose whole image lies in W, the contraction has nothing to cut)
+        shrunk = s.plant.contract(b.lo, b.hi)
+        if shrunk is None:
+            return False
+        b.lo, b.hi = shrunk
+    enc = s.plant.enclose(b.lo, b.hi)
+    if isinstance(enc, str):
+        return False
+    b.enc = enc
+    _attain(s, b)
+    if enc is None:
+        _sigma_check(s, b)
+        return True
+    if enc.B_mv is not None:
+        b.lam_min, b.lam_max = _eig_bounds_mv(enc.B, *enc.B_mv)
+    else:
+        b.lam_min, b.lam_max = _eig_bounds(enc.B)
+    b.sigma = _sigma_min_lb_mv(enc.J, *enc.J_mv) if enc.J_mv is not None else _sigma_min_lb(enc.J)
+    _sigma_check(s, b)
+    # The sharper (costlier) bounds only where they can finish the box: a box whose
+    # σ_min(J) is not proved positive, or whose λ bounds stay outside the tolerance, is
+    # split anyway, and keeps the direct bounds (valid, only looser).
+    if b.sigma > 0.0 and enc.pencil is not None and enc.B_mv is not None:
+        targets = (att.lam_min * (1.0 - tol), att.lam_max * (1.0 + tol))
+        b.lam_min, b.lam_max = _pencil_bounds(enc.pencil, b.lam_min, b.lam_max, enc.B_mv[0], targets)
+    b.phi = _phi_frobenius(enc.D)
+    if b.phi > att.phi:
+        _attain_phi(s, b)
+    target = att.phi * (1.0 + tol) if att.phi > 0 else 0.0
+    if b.phi <= target or not att.known or b.sigma <= 0.0:
+        return True
+    if max(
+        (att.lam_min - b.lam_min) / att.lam_min,
+        (b.lam_max - att.lam_max) / att.lam_max,
+        (att.sigma - b.sigma) / att.sigma,
+    ) > tol:
+        return True
+    guide = _attain_phi(s, b)
+    if not math.isfinite(guide):
+        guide = _phi_mid(enc.D)
+    b.phi = min(b.phi, _phi_ub(enc.D, target, guide, enc.D_mv))
+    return True
+
+
+def _sigma_check(s: _Search, b: _Box) -> None:
+    """Refuse a box that reaches into W where σ_min(J) is below the threshold, unproved positive."""
+    # A box that reaches into the workspace at a point where σ_min(J) is below the
+    # threshold every bound of lyapforce refuses (and whose proven lower bound is not
+    # positive) touches or nears a singularity: refuse the box rather than search on.
+    if (b.enc is None or b.sigma <= 0.0) and b.sigma_centre < tol_mod.SIGMA_MIN_J_THRESHOLD:
+        raise _refuse_singular(s, b)
+
+
+def _split(plant: _ChainPlant | _PointPlant, b: _Box) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The two halves ``(lo1, hi1, lo2, hi2)`` of ``b``, cut across the plant's chosen coordinate."""
+    k = int(np.argmax(plant.split_weights(b.enc, b.lo, b.hi)))
+    mid = 0.5 * (b.lo[k] + b.hi[k])
+    hi1 = b.hi.copy()
+    hi1[k] = mid
+    lo2 = b.lo.copy()
+    lo2[k] = mid
+    return b.lo.copy(), hi1, lo2, b.hi.copy()
+
+
+def _partial(s: _Search, boxes: list[_Box]) -> ProvenBounds | None:
+    """The valid bounds over ``boxes`` when a budget ends the search (None if some box is unbounded)."""
+    if not boxes or any(b.enc is None for b in boxes) or not s.att.known:
+        return None
+    return _assemble(s, boxes)
+
+
+def _refuse_singular(s: _Search, b: _Box) -> ProofSingularError:
+    """The error for a box where σ_min(J) cannot be bounded away from 0, naming its centre."""
+    q, x, _ = s.plant.centre(b.lo, b.hi)
+    try:
+        sv = float(np.linalg.svd(s.robot.jacobian(q), compute_uv=False)[-1])
+    except Exception:  # noqa: BLE001 - only for the message
+        sv = float("nan")
+    return ProofSingularError(
+        f"{s.robot.name}: sigma_min(J) could not be bounded away from 0 near x = {_fmt(x)} m, "
+        f"q = {_fmt(q)} (sigma_min(J) = {sv:.3g} m/rad there, proven lower bound "
+        f"{b.sigma:.3g}): the box touches or nears a singularity, where B(x) is unbounded. "
+        "Shrink the box or move it away from that point.",
+        x=tuple(float(v) for v in x),  # type: ignore[arg-type]
+        q=tuple(float(v) for v in q),  # type: ignore[arg-type]
+        sigma=sv,
+    )
+
+
+def _branch_and_bound(s: _Search, max_boxes: int, time_limit: float) -> list[_Box]:
+    """Step 4: bisect, worst first, until every box is within ``tol``; the finished boxes.
+
+    Raises :class:`ProofBudgetError` (with the partial bounds) when a budget or the smallest
+    box width runs out first, :class:`ProofCoverageError` when no box maps into W, and
+    :class:`ProofSingularError` for a box where σ_min(J) is not proved positive.
+    """
+    att, tol, robot, plant = s.att, s.tol, s.robot, s.plant
+    deadline = s.t0 + time_limit
     roots = plant.root_boxes(deadline)
     extent = np.max(np.abs(roots[0][1] - roots[0][0]))
     min_width = _MIN_WIDTH_RTOL * max(float(extent), 1e-3)
-    count = 0
-
-    def attain(b: _Box) -> None:
-        """Record the plant's values at the box centre (as attained when it lies in the workspace).
-
-        φ at the centre (a 1 ms floating-point search) is left to :func:`attain_phi`, which is
-        called only when the box's φ bound exceeds the attained φ: otherwise the centre's φ
-        (at most the bound) could not raise it.
-        """
-        q, _x, inside = plant.centre(b.lo, b.hi)
-        try:
-            J, _Ji, Bf, dB, _ = robot._point_data(q)
-        except np.linalg.LinAlgError:
-            return
-        b.dB_centre = dB
-        if inside:
-            w = np.linalg.eigvalsh(Bf)
-            sg = float(np.linalg.svd(J, compute_uv=False)[-1])
-            b.sigma_centre = sg
-            b.centre_inside = True
-            att.update(float(w[0]), float(w[-1]), 0.0, sg)
-            own.update(float(w[0]), float(w[-1]), 0.0, sg)
-
-    def attain_phi(b: _Box) -> float:
-        """φ at the box centre (computed once), recorded as attained when the centre is in W."""
-        if math.isnan(b.phi_centre) and b.dB_centre is not None:
-            if b.phi_dir is None:
-                ph, e = phi_unit(b.dB_centre)
-                b.phi_centre, b.phi_dir = float(ph[0]), e[0]
-            else:  # ascent from the parent's maximising direction: ~15x cheaper
-                b.phi_centre, b.phi_dir = _phi_ascent(b.dB_centre, b.phi_dir)
-            if b.centre_inside:
-                att.phi = max(att.phi, b.phi_centre)
-                own.phi = max(own.phi, b.phi_centre)
-        return b.phi_centre
-
-    def evaluate(b: _Box) -> bool:
-        """Bound the box; False when it certainly misses the workspace."""
-        nonlocal count
-        count += 1
-        if not b.maps_inside:
-            # (inside a box whose whole image lies in W, the contraction has nothing to cut)
-            shrunk = plant.contract(b.lo, b.hi)
-            if shrunk is None:
-                return False
-            b.lo, b.hi = shrunk
-        enc = plant.enclose(b.lo, b.hi)
-        if isinstance(enc, str):
-            return False
-        b.enc = enc
-        attain(b)
-        if enc is None:
-            sigma_check(b)
-            return True
-        if enc.B_mv is not None:
-            b.lam_min, b.lam_max = _eig_bounds_mv(enc.B, *enc.B_mv)
-        else:
-            b.lam_min, b.lam_max = _eig_bounds(enc.B)
-        b.sigma = _sigma_min_lb_mv(enc.J, *enc.J_mv) if enc.J_mv is not None else _sigma_min_lb(enc.J)
-        sigma_check(b)
-        # The sharper (costlier) bounds only where they can finish the box: a box whose
-        # σ_min(J) is not proved positive, or whose λ bounds stay outside the tolerance, is
-        # split anyway, and keeps the direct bounds (valid, only looser).
-        if b.sigma > 0.0 and enc.pencil is not None and enc.B_mv is not None:
-            targets = (att.lam_min * (1.0 - tol), att.lam_max * (1.0 + tol))
-            b.lam_min, b.lam_max = _pencil_bounds(enc.pencil, b.lam_min, b.lam_max, enc.B_mv[0], targets)
-        b.phi = _phi_frobenius(enc.D)
-        if b.phi > att.phi:
-            attain_phi(b)
-        target = att.phi * (1.0 + tol) if att.phi > 0 else 0.0
-        if b.phi <= target or not att.known or b.sigma <= 0.0:
-            return True
-        if max(
-            (att.lam_min - b.lam_min) / att.lam_min,
-            (b.lam_max - att.lam_max) / att.lam_max,
-            (att.sigma - b.sigma) / att.sigma,
-        ) > tol:
-            return True
-        guide = attain_phi(b)
-        if not math.isfinite(guide):
-            guide = _phi_mid(enc.D)
-        b.phi = min(b.phi, _phi_ub(enc.D, target, guide, enc.D_mv))
-        return True
-
-    def sigma_check(b: _Box) -> None:
-        # A box that reaches into the workspace at a point where σ_min(J) is below the
-        # threshold every bound of lyapforce refuses (and whose proven lower bound is not
-        # positive) touches or nears a singularity: refuse the box rather than search on.
-        if (b.enc is None or b.sigma <= 0.0) and b.sigma_centre < tol_mod.SIGMA_MIN_J_THRESHOLD:
-            raise refuse_singular(b)
-
-    def split(b: _Box) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        k = int(np.argmax(plant.split_weights(b.enc, b.lo, b.hi)))
-        mid = 0.5 * (b.lo[k] + b.hi[k])
-        hi1 = b.hi.copy()
-        hi1[k] = mid
-        lo2 = b.lo.copy()
-        lo2[k] = mid
-        return b.lo.copy(), hi1, lo2, b.hi.copy()
-
-    def partial(boxes: list[_Box]) -> ProvenBounds | None:
-        if not boxes or any(b.enc is None for b in boxes) or not att.known:
-            return None
-        return _result(boxes, own, robot, br, ws, em, tol, count, t0, sampled, xi, ball_inside,
-                       notes, plant)
-
-    def refuse_singular(b: _Box) -> ProofSingularError:
-        q, x, _ = plant.centre(b.lo, b.hi)
-        try:
-            s = float(np.linalg.svd(robot.jacobian(q), compute_uv=False)[-1])
-        except Exception:  # noqa: BLE001 - only for the message
-            s = float("nan")
-        return ProofSingularError(
-            f"{robot.name}: sigma_min(J) could not be bounded away from 0 near x = {_fmt(x)} m, "
-            f"q = {_fmt(q)} (sigma_min(J) = {s:.3g} m/rad there, proven lower bound "
-            f"{b.sigma:.3g}): the box touches or nears a singularity, where B(x) is unbounded. "
-            "Shrink the box or move it away from that point.",
-            x=tuple(float(v) for v in x),  # type: ignore[arg-type]
-            q=tuple(float(v) for v in q),  # type: ignore[arg-type]
-            sigma=s,
-        )
-
     heap: list[tuple[float, int, _Box]] = []
     serial = 0
     pending = [_Box(a, b) for a, b in roots]
     for b in pending:
-        if evaluate(b):
+        if _evaluate(s, b):
             heap.append((0.0, serial, b))
             serial += 1
     heap = [(-_excess(b, att, tol), i, b) for _, i, b in heap]
@@ -1486,27 +1190,27 @@ def proven_bounds(
         if ex <= 0.0:
             done.append(b)
             continue
-        if count >= max_boxes or time.perf_counter() > deadline:
+        if s.count >= max_boxes or time.perf_counter() > deadline:
             rest = done + [b] + [e[2] for e in heap]
-            what = f"box budget ({max_boxes} boxes)" if count >= max_boxes else f"time limit ({time_limit:g} s)"
+            what = f"box budget ({max_boxes} boxes)" if s.count >= max_boxes else f"time limit ({time_limit:g} s)"
             raise ProofBudgetError(
                 f"{robot.name}: the {what} ran out before every bound was within {100 * tol:g} % "
                 f"of the attained value; {BUDGET_HINT}.",
-                partial=partial(rest),
+                partial=_partial(s, rest),
             )
         if float(np.max(b.hi - b.lo)) < min_width:
             if b.enc is None or b.sigma <= 0.0:
-                raise refuse_singular(b)
+                raise _refuse_singular(s, b)
             rest = done + [b] + [e[2] for e in heap]
             raise ProofBudgetError(
                 f"{robot.name}: boxes of {min_width:.2g} still leave a gap above {100 * tol:g} % "
                 f"near x = {_fmt(plant.centre(b.lo, b.hi)[1])} m; loosen tol.",
-                partial=partial(rest),
+                partial=_partial(s, rest),
             )
-        a1, b1, a2, b2 = split(b)
+        a1, b1, a2, b2 = _split(plant, b)
         for clo, chi in ((a1, b1), (a2, b2)):
             c = _Box(clo, chi, maps_inside=b.enc is not None and b.enc.maps_inside, phi_dir=b.phi_dir)
-            if evaluate(c):
+            if _evaluate(s, c):
                 serial += 1
                 heapq.heappush(heap, (-_excess(c, att, tol), serial, c))
     if not done:
@@ -1516,8 +1220,14 @@ def proven_bounds(
     # configuration that maps into W. (A finished box always has σ > 0; checked, not assumed.)
     for b in done:
         if not (b.enc is not None and b.sigma > 0.0):
-            raise refuse_singular(b)
-    return _result(done, own, robot, br, ws, em, tol, count, t0, sampled, xi, ball_inside, notes, plant)
+            raise _refuse_singular(s, b)
+    return done
+
+
+def _assemble(s: _Search, leaves: list[_Box]) -> ProvenBounds:
+    """Step 5: the result over the boxes ``leaves``, with this branch's own attained values and gaps."""
+    return _result(leaves, s.own, s.robot, s.ws.branch, s.ws, s.ws.e_max, s.tol, s.count, s.t0, s.sampled,
+                   s.x_inf, s.ball_inside, s.notes, s.plant)
 
 
 def _branches_at(robot: PinocchioRobot, x: np.ndarray) -> list[str]:

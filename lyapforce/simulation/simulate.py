@@ -67,6 +67,7 @@ from lyapforce.errors import LyapforceError, SimulationError, SpecError
 from lyapforce.plant.robots import Robot
 from lyapforce.runtime.limits import check_simulation
 from lyapforce.runtime.options import merged_options
+from lyapforce.simulation.record import RunRecord
 from lyapforce.spec import Gains, Problem, RobotSpec, SensorSpec, check_delay_within_run, to_dict
 from lyapforce.status import Controller, Engine, Scenario
 
@@ -677,6 +678,45 @@ def simulate(
         raise SpecError("engine", f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}.")
     if rho is not None and not (math.isfinite(rho) and rho > 0):
         raise SpecError("rho", f"must be a positive number (1/s), got {rho!r}.")
+    plan = _validated_timing(problem, duration, sample_period, step, substeps, sensor, controller_spec)
+    robot = _robot_for(problem) if robot is None else robot
+    ctx = _run_setup(problem, robot, gains, plan, scenario=scenario, controller=controller,
+                     tangential_offset=tangential_offset, setpoint_step=setpoint_step, q_guess=q_guess,
+                     desired_mass=desired_mass)
+    law = _make_law(robot, controller, gains, ctx.f_d, ctx.m_d)
+    engine = _engine_choice(engine, robot, plan)
+    t0 = time.perf_counter()
+    rec = _run(robot, controller, gains, law, ctx, plan, engine=engine, integrator=integrator)
+    wall = time.perf_counter() - t0
+    return _assemble(
+        robot, problem, rec, gains=gains, rho=rho, controller=controller, scenario=scenario,
+        n=ctx.n, x0=ctx.x0, k=ctx.k, f_dn=ctx.f_dn, x_inf=ctx.x_inf, f_inf=ctx.f_inf, T=plan.T, h=plan.h,
+        integrator=integrator, wall=wall, t_event=ctx.setup.t_switch, compute_lyapunov=compute_lyapunov,
+        engine=engine,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class _Timing:
+    """A run's validated timing, sensor and controller variant (step 1 of :func:`simulate`).
+
+    ``T`` is the sample period (0: continuous time), ``h`` the integration step, ``sensor``
+    the :class:`SensorModel` and ``cspec`` the controller specification the run uses.
+    """
+
+    duration: float
+    T: float
+    h: float
+    substeps: int
+    sensor: SensorModel
+    cspec: Any
+
+
+def _validated_timing(
+    problem: Problem, duration: float | None, sample_period: float | None, step: float | None,
+    substeps: int, sensor: SensorModel | None, controller_spec: Any,
+) -> _Timing:
+    """Validate the run's duration, period, steps, sensor and integral variant, before any work."""
     sim = problem.simulation
     duration = sim.duration if duration is None else float(duration)
     if not (math.isfinite(duration) and duration > 0):
@@ -709,8 +749,29 @@ def simulate(
         if not (math.isfinite(h) and 0 < h <= duration):
             raise SpecError("step", f"must be in (0, duration] s, got {step!r}.")
     check_simulation(duration, h)  # refuse runaway work (--sample-period 1e-9) before it starts
+    return _Timing(duration=duration, T=T, h=h, substeps=int(substeps), sensor=sensor, cspec=cspec)
 
-    robot = _robot_for(problem) if robot is None else robot
+
+@dataclass(frozen=True, eq=False)
+class _RunContext:
+    """The plane, the force set point, the start (``setup``), the equilibrium and m_d of a run (step 2)."""
+
+    n: Array
+    x0: Array
+    k: float
+    f_dn: float
+    f_d: Array
+    setup: _Setup
+    x_inf: Array
+    f_inf: Any
+    m_d: float | None
+
+
+def _run_setup(
+    problem: Problem, robot: Robot, gains: Gains, plan: _Timing, *, scenario: str, controller: str,
+    tangential_offset: float, setpoint_step: float, q_guess: Any, desired_mass: float | None,
+) -> _RunContext:
+    """The run's start configuration, equilibrium and (for ``"full"``) desired mass m_d."""
     env = problem.environment
     n, x0, k = env.n, env.x0, float(env.stiffness)
     f_dn = float(problem.task.force)
@@ -721,8 +782,8 @@ def simulate(
     setup = _initial_conditions(
         robot, problem, scenario, gains, k=k, n=n, x0=x0, f_dn=f_dn,
         tangential_offset=float(tangential_offset), setpoint_step=float(setpoint_step),
-        duration=duration, branch=branch, q_guess=q_guess,
-        approach_speed=cspec.approach_speed_limit,
+        duration=plan.duration, branch=branch, q_guess=q_guess,
+        approach_speed=plan.cspec.approach_speed_limit,
     )
     x_inf, f_inf = equilibrium(n, x0, k, setup.x_d1, f_dn)
     m_d = None
@@ -735,40 +796,44 @@ def simulate(
             m_d = float(desired_mass)
             if not (math.isfinite(m_d) and m_d > 0):
                 raise SpecError("desired_mass", f"must be > 0 kg, got {desired_mass!r}.")
+    return _RunContext(n=n, x0=x0, k=k, f_dn=f_dn, f_d=f_d, setup=setup, x_inf=x_inf, f_inf=f_inf, m_d=m_d)
 
-    law = _make_law(robot, controller, gains, f_d, m_d)
+
+def _engine_choice(engine: str, robot: Robot, plan: _Timing) -> str:
+    """The engine that runs: the compiled core only for the law as printed with a first-order filter."""
     # The compiled core runs the law as printed with a first-order filter; anything else
     # (delays, second-order filters, gated or clamped integrals, the approach ramp) runs in Python.
-    python_only = python_only_reason(sensor, cspec)
+    python_only = python_only_reason(plan.sensor, plan.cspec)
     if python_only is not None:
         if engine == "compiled":
             raise SpecError(
                 "engine", f"the compiled core does not run {python_only}; use engine = 'python' (or 'auto')."
             )
         engine = "python"
-    engine = _engine_for(engine, robot)
-    t0 = time.perf_counter()
+    return _engine_for(engine, robot)
+
+
+def _run(
+    robot: Robot, controller: str, gains: Gains, law: Law, ctx: _RunContext, plan: _Timing, *,
+    engine: str, integrator: str,
+) -> RunRecord:
+    """Step 3 of :func:`simulate`: the run on its engine — compiled core, digital loop or continuous loop."""
+    n, x0, k, f_d, x_inf, setup = ctx.n, ctx.x0, ctx.k, ctx.f_d, ctx.x_inf, ctx.setup
     if engine == "compiled":
-        rec = _run_compiled(
-            robot, controller, gains, m_d, setup, n=n, x0=x0, k=k, f_d=f_d, x_inf=x_inf, T=T,
-            h=h, substeps=int(substeps), duration=duration, integrator=integrator, sensor=sensor,
+        return _run_compiled(
+            robot, controller, gains, ctx.m_d, setup, n=n, x0=x0, k=k, f_d=f_d, x_inf=x_inf, T=plan.T,
+            h=plan.h, substeps=plan.substeps, duration=plan.duration, integrator=integrator,
+            sensor=plan.sensor,
         )
-    elif T > 0:
-        rec = _run_digital(
-            robot, law, setup, n=n, x0=x0, k=k, f_d=f_d, x_inf=x_inf, T=T,
-            substeps=int(substeps), duration=duration, integrator=integrator, sensor=sensor,
-            cspec=cspec, f_dn=f_dn,
+    if plan.T > 0:
+        return _run_digital(
+            robot, law, setup, n=n, x0=x0, k=k, f_d=f_d, x_inf=x_inf, T=plan.T,
+            substeps=plan.substeps, duration=plan.duration, integrator=integrator, sensor=plan.sensor,
+            cspec=plan.cspec, f_dn=ctx.f_dn,
         )
-    else:
-        rec = _run_continuous(
-            robot, law, setup, n=n, x0=x0, k=k, f_d=f_d, x_inf=x_inf, h=h,
-            duration=duration, integrator=integrator,
-        )
-    wall = time.perf_counter() - t0
-    return _assemble(
-        robot, problem, rec, gains=gains, rho=rho, controller=controller, scenario=scenario,
-        n=n, x0=x0, k=k, f_dn=f_dn, x_inf=x_inf, f_inf=f_inf, T=T, h=h, integrator=integrator,
-        wall=wall, t_event=setup.t_switch, compute_lyapunov=compute_lyapunov, engine=engine,
+    return _run_continuous(
+        robot, law, setup, n=n, x0=x0, k=k, f_d=f_d, x_inf=x_inf, h=plan.h,
+        duration=plan.duration, integrator=integrator,
     )
 
 
@@ -849,6 +914,8 @@ def _make_law(robot: Robot, controller: str, gains: Gains, f_d: Array, m_d: floa
 
 @dataclass
 class _Record:
+    """The Python loops' samples as they are taken; :meth:`finish` gives the run's :class:`RunRecord`."""
+
     t: list[float] = field(default_factory=list)
     q: list[Array] = field(default_factory=list)
     qd: list[Array] = field(default_factory=list)
@@ -860,8 +927,9 @@ class _Record:
     tau: list[Array] = field(default_factory=list)
     integral: list[Array] = field(default_factory=list)
     xd: list[Array] = field(default_factory=list)
-    diverged: str | None = None
     t_diverged: float | None = None
+    x_diverged: Array | None = None
+    xdot_diverged: Array | None = None
 
     def add(self, t: float, q: Array, qd: Array, x: Array, J: Array, xdot: Array, f: Array,
             fm: Array, tau: Array, integral: Array, x_d: Array) -> None:
@@ -880,12 +948,27 @@ class _Record:
 
     def diverges(self, t: float, x: Array, xdot: Array, x_inf: Array, r2: float,
                  v2max: float) -> bool:
-        """Whether the sample at ``t`` fails the divergence test (recording why, when it does)."""
+        """Whether the sample at ``t`` fails the divergence test (recording where, when it does)."""
         ex = x - x_inf
         if ex @ ex < r2 and xdot @ xdot < v2max:  # False for NaN too
             return False
-        self.diverged, self.t_diverged = _divergence(x, xdot, x_inf), t
+        self.t_diverged, self.x_diverged, self.xdot_diverged = t, x, xdot
         return True
+
+    def finish(self) -> RunRecord:
+        """The samples as arrays: the record the compiled core returns too."""
+        return RunRecord(
+            np.asarray(self.t), np.array(self.q), np.array(self.qd), np.array(self.x), np.array(self.J),
+            np.array(self.xdot), np.array(self.f), np.array(self.fm), np.array(self.tau),
+            np.array(self.integral), np.array(self.xd), self.t_diverged, self.x_diverged, self.xdot_diverged,
+        )
+
+
+def _divergence_reason(rec: RunRecord, x_inf: Array) -> str | None:
+    """Why the run stopped early (None when it did not)."""
+    if rec.t_diverged is None:
+        return None
+    return _divergence(rec.x_diverged, rec.xdot_diverged, x_inf)
 
 
 def _sense(kin: Callable[[Array], tuple[Array, Array]], q: Array, qd: Array, n: Array, c0: float,
@@ -926,7 +1009,7 @@ def _run_digital(
     robot: Robot, law: Law, setup: _Setup, *, n: Array, x0: Array, k: float, f_d: Array,
     x_inf: Array, T: float, substeps: int, duration: float, integrator: str, sensor: SensorModel,
     cspec: Any = None, f_dn: float = 0.0,
-) -> _Record:
+) -> RunRecord:
     """Sample-by-sample loop: measure, control, hold tau over T, integrate the plant.
 
     The force integral follows ``cspec.integral`` (:class:`lyapforce.spec.ControllerSpec`):
@@ -1053,7 +1136,7 @@ def _run_digital(
                     a1 = accel(q, qd, tau)
                 qd = qd + h * a1
                 q = q + h * qd
-    return rec
+    return rec.finish()
 
 
 def _analog_period(q: Array, qd: Array, Xa: Array, tau: Array, h: float, substeps: int,
@@ -1092,7 +1175,7 @@ def _analog_period(q: Array, qd: Array, Xa: Array, tau: Array, h: float, substep
 def _run_continuous(
     robot: Robot, law: Law, setup: _Setup, *, n: Array, x0: Array, k: float, f_d: Array,
     x_inf: Array, h: float, duration: float, integrator: str,
-) -> _Record:
+) -> RunRecord:
     """Continuous-time controller: the force integral is a state; the law acts at every stage.
 
     :func:`lyapforce.simulation.fastsim.run` repeats this loop (and :func:`_run_digital`), compiled, on
@@ -1141,7 +1224,7 @@ def _run_continuous(
             qd = qd + h * a1
             q = q + h * qd
             integral = integral + h * i1
-    return rec
+    return rec.finish()
 
 
 def _engine_for(engine: str, robot: Robot) -> str:
@@ -1166,7 +1249,7 @@ def _run_compiled(
     robot: Robot, controller: str, gains: Gains, m_d: float | None, setup: _Setup, *, n: Array,
     x0: Array, k: float, f_d: Array, x_inf: Array, T: float, h: float, substeps: int,
     duration: float, integrator: str, sensor: SensorModel,
-) -> _Record:
+) -> RunRecord:
     """The loop of :func:`_run_digital` (T > 0) or :func:`_run_continuous`, compiled."""
     from lyapforce.simulation import fastsim as _fastsim
 
@@ -1184,12 +1267,7 @@ def _run_compiled(
         )
     else:
         fr = _fastsim.run(model, t_switch=setup.t_switch, h=h, steps=int(round(duration / h)), **common)
-    rec = _Record(t=fr.t.tolist(), q=fr.q, qd=fr.qd, x=fr.x, J=fr.J, xdot=fr.xdot, f=fr.f,
-                  fm=fr.f_measured, tau=fr.tau, integral=fr.force_integral, xd=fr.x_d)
-    if fr.t_diverged is not None:
-        rec.diverged = _divergence(fr.x_diverged, fr.xdot_diverged, x_inf)
-        rec.t_diverged = fr.t_diverged
-    return rec
+    return fr
 
 
 def _loss_time(t: Array, in_contact: Array) -> float:
@@ -1211,20 +1289,18 @@ def _operational_inertia(robot: Robot, q: Array, J: Array) -> Array:
 
 
 def _assemble(
-    robot: Robot, problem: Problem, rec: _Record, *, gains: Gains, rho: float | None,
+    robot: Robot, problem: Problem, rec: RunRecord, *, gains: Gains, rho: float | None,
     controller: str, scenario: str, n: Array, x0: Array, k: float, f_dn: float, x_inf: Array,
     f_inf: Array, T: float, h: float, integrator: str, wall: float, t_event: float,
     compute_lyapunov: bool, engine: str = "python",
 ) -> SimulationResult:
-    if not rec.t:
+    reason = _divergence_reason(rec, x_inf)
+    if not len(rec.t):
         raise SimulationError(
-            f"the run diverged at its first sample ({rec.diverged}); check the start configuration."
+            f"the run diverged at its first sample ({reason}); check the start configuration."
         )
-    t = np.asarray(rec.t)
-    q, qd = np.array(rec.q), np.array(rec.qd)
-    x, xdot, J = np.array(rec.x), np.array(rec.xdot), np.array(rec.J)
-    f, fm, tau = np.array(rec.f), np.array(rec.fm), np.array(rec.tau)
-    integral, x_d = np.array(rec.integral), np.array(rec.xd)
+    t, q, qd, x, xdot, J = rec.t, rec.q, rec.qd, rec.x, rec.xdot, rec.J
+    f, fm, tau, integral, x_d = rec.f, rec.f_measured, rec.tau, rec.force_integral, rec.x_d
     u = np.linalg.solve(np.swapaxes(J, 1, 2), tau[..., None])[..., 0]  # u = J^{-T} tau (3d)
 
     V = None
@@ -1240,7 +1316,7 @@ def _assemble(
     err = np.abs(fn - f_dn)
     band = max(tol.SETTLING_FORCE_RTOL * f_dn, tol.SETTLING_FORCE_ATOL)
     outside = np.nonzero(after & (err > band))[0]
-    if rec.diverged is not None:
+    if reason is not None:
         settling = None
     elif outside.size == 0:
         settling = 0.0
@@ -1258,12 +1334,12 @@ def _assemble(
         scale = max(float(np.max(np.abs(Va))), np.finfo(float).tiny)
         v_max_increase = float(max(np.max(np.diff(Va)), 0.0) / scale)
         proof_applies = (
-            T == 0 and controller == "paper" and rec.diverged is None
+            T == 0 and controller == "paper" and reason is None
             and bool(np.all(delta[after] >= -tol.CONTACT_DEPTH_ATOL))
         )
         if proof_applies:
             v_nonincreasing = v_max_increase <= tol.V_INCREASE_RTOL
-    diverged = rec.diverged is not None
+    diverged = reason is not None
     converged = (
         not diverged
         and ferr <= tol.FINAL_FORCE_RTOL * max(f_dn, 1.0)
@@ -1282,7 +1358,7 @@ def _assemble(
         v_nonincreasing=v_nonincreasing,
         v_max_increase=v_max_increase,
         diverged=diverged,
-        divergence_reason=rec.diverged,
+        divergence_reason=reason,
         divergence_time=rec.t_diverged,
         converged=bool(converged),
         peak_force=float(max(0.0, np.max(fn))),
