@@ -272,7 +272,7 @@ class ProvenBounds:
     sampled_sigma_min_J: float | None = None
     x_inf: Vec3 | None = None
     error_ball_inside: bool | None = None
-    kind: str = PROVEN
+    kind: BoundsKind = PROVEN
     worst_boxes: dict[str, tuple[Vec3, Vec3]] = field(default_factory=dict)
     extreme_branches: dict[str, str] = field(default_factory=dict)
     coordinates: str = "joint"
