@@ -233,7 +233,7 @@ class TestProofBudget:
 
         from flint import arb
 
-        from lyapforce.plant.proof import _scale_ratio
+        from lyapforce.plant.intervals import _scale_ratio
 
         def exact(x: arb) -> tuple[Fraction, Fraction]:
             m, e = x.mid().man_exp()
@@ -255,7 +255,7 @@ class TestProofBudget:
     def test_gershgorin_bound_encloses_the_eigenvalues(self, rng: np.random.Generator) -> None:
         from flint import arb, arb_mat
 
-        from lyapforce.plant.proof import _gershgorin
+        from lyapforce.plant.intervals import _gershgorin
 
         for _ in range(20):
             A = rng.normal(size=(3, 3))

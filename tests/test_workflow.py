@@ -222,7 +222,9 @@ def test_imports_flow_one_way_through_the_workflow():
         # repair calls synthesis.repair (the nearest certified gains), not the design steps.
         assert "gains.synthesis" not in used or command == "repair", f"cli/{command} bypasses the workflow"
     assert "gains.workflow" in _package_imports("cli.tune") and "gains.workflow" in _package_imports("cli.repair")
-    assert "gains.workflow" in _package_imports("cli.simulate")
+    # simulate and campaign choose their gains through the shared resolve_gains, over the workflow
+    assert "cli._shared" in _package_imports("cli.simulate")
+    assert "gains.workflow" in _package_imports("cli._shared")
 
 
 def test_the_job_refuses_a_design_made_for_another_problem():
