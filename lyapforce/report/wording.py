@@ -566,7 +566,7 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
         tm = lim.max_period
         atleast = "at least " if lim.outside is None else ""  # stable up to the scan's end
         add("sampled-data margin", tm > T,
-            f"T = {f(T, unit='s')}, largest stable T of this loop {atleast}{f(tm, unit='s')}"
+            f"T = {f(T, unit='s')}, largest stable T of this loop on a scan {atleast}{f(tm, unit='s')}"
             + (f" ({atleast}{f(tm / T, 3)} × T)" if tm > 0 else ""))
 
     failed = [ln for ln in lines if ln["ok"] is False]
