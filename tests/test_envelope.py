@@ -649,19 +649,6 @@ def test_certified_gains_are_stable_on_every_surface(rng):
             assert k is None or k > 0
 
 
-def test_python_only_reason_names_each_feature_beyond_the_printed_law():
-    from lyapforce.simulation.simulate import python_only_reason
-
-    ideal = SensorModel()
-    assert python_only_reason(ideal, ControllerSpec()) is None
-    assert python_only_reason(SensorModel(filter_time_constant=0.01), None) is None
-    assert "delay" in python_only_reason(SensorModel(delay_samples=2), None)
-    assert "second-order" in python_only_reason(
-        SensorModel(filter_time_constant=0.01, filter_order=2), None)
-    assert "in_contact" in python_only_reason(ideal, ControllerSpec(integral="in_contact"))
-    assert "approach-speed" in python_only_reason(ideal, ControllerSpec(approach_speed_limit=0.1))
-
-
 def test_cli_envelope_reports_the_design_requirement(tmp_path):
     from typer.testing import CliRunner
 

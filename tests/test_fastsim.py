@@ -38,7 +38,7 @@ from lyapforce.simulation.simulate import (
     equilibrium,
     simulate,
 )
-from lyapforce.spec import Gains, default_problem
+from lyapforce.spec import ControllerSpec, Gains, default_problem
 
 #: Relative tolerance of the model comparison (the brief: 1e-9 relative).
 MODEL_RTOL = 1e-9
@@ -158,7 +158,20 @@ CASES = {
     "digital-full-unplanned": {"controller": "full", "scenario": "unplanned"},
     "digital-setpoint-substeps": {"scenario": "setpoint", "substeps": 3, "duration": 0.9},
     "digital-sensor": {"sensor": SensorModel(noise_std=0.5, filter_time_constant=0.004, seed=3)},
+    "digital-in-contact-ramp": {"controller_spec": ControllerSpec(integral="in_contact",
+                                                                  approach_speed_limit=0.05)},
+    "digital-clamped-late": {"controller_spec": ControllerSpec(integral="clamped", integral_limit=0.5,
+                                                               computation_delay=1),
+                             "integrator": "semi-implicit"},
+    "digital-delay-second-order": {"sensor": SensorModel(filter_time_constant=0.002, filter_order=2,
+                                                         damping=0.6, delay_samples=3, noise_std=0.2,
+                                                         seed=1)},
+    "digital-analog-filter": {"sensor": SensorModel(filter_time_constant=0.003, filter="analog",
+                                                    noise_std=0.1, delay_samples=1),
+                              "substeps": 2},
     "continuous-rk4": {"sample_period": 0.0, "step": 1e-3},
+    "continuous-ramp": {"sample_period": 0.0, "step": 1e-3,
+                        "controller_spec": ControllerSpec(approach_speed_limit=0.05)},
     "continuous-full-semi-implicit": {"sample_period": 0.0, "step": 1e-3, "controller": "full",
                                       "integrator": "semi-implicit"},
 }
@@ -179,6 +192,20 @@ def test_compiled_runs_match_the_python_loop(case: str, ur5_setup) -> None:
     py = simulate(problem, GAINS, robot=robot, engine="python", **kw)
     fast = simulate(problem, GAINS, robot=robot, engine="compiled", **kw)
     assert _compare(py, fast) <= TRAJ_RTOL
+
+
+@pytest.mark.parametrize("case", ["digital-sensor", "digital-in-contact-ramp", "digital-clamped-late",
+                                  "digital-delay-second-order", "digital-analog-filter"])
+def test_each_digital_feature_changes_the_compiled_run(case: str, ur5_setup) -> None:
+    """The cases above are not vacuous: each feature moves the compiled trajectory."""
+    problem, robot = ur5_setup
+    kw = {"duration": 0.6, "sample_period": 1e-3, "compute_lyapunov": False, "engine": "compiled"}
+    base = simulate(problem, GAINS, robot=robot, **kw)
+    feature = simulate(problem, GAINS, robot=robot, **{**kw, **CASES[case]})
+    moved = max(float(np.max(np.abs(getattr(base, name) - getattr(feature, name))))
+                / max(float(np.max(np.abs(getattr(base, name)))), 1e-300)
+                for name in ("x", "f_measured", "force_integral", "tau"))
+    assert moved > 1e-3
 
 
 def test_default_ur5_run_matches_the_python_loop(ur5_setup) -> None:

@@ -27,9 +27,11 @@ Dynamics, in the world frame (joint ``i`` with parent ``λ``, axis ``z_i``, orig
 * ``J`` the translational Jacobian of the operational point and ``J̇ q̇`` its acceleration at
   ``q̈ = 0`` (from the same RNEA forward pass, with the gravity offset removed).
 
-The loops are those of ``simulate._run_digital`` (zero-order hold at ``T``, the force
-integral by the rectangle rule, sensor noise and first-order filter, ``substeps`` plant
-steps per sample) and ``simulate._run_continuous`` (the integral a state of the ODE), with
+The loops are those of ``simulate._run_digital`` (the digital loop of
+:mod:`lyapforce.analysis.digital_loop` in its order: analog filter before the sampler, sensor
+noise, delay line, digital filter of order 1 or 2, command, the integral variant ``always`` /
+``in_contact`` / ``clamped``, computation delay, zero-order hold at ``T`` over ``substeps``
+plant steps, the set-point ramp) and ``simulate._run_continuous`` (the integral a state of the ODE), with
 the law (16) or full compensation (9)+(11), the unilateral plane, RK4 or semi-implicit Euler
 and the same divergence test. The loops are written twice on purpose: the Python loop is the
 independent reference this core is tested against. The laws are not: both loops call the
@@ -649,6 +651,12 @@ def _inside(x: Array, xdot: Array, x_inf: Array, r2: float, v2max: float) -> boo
 @_njit
 def _accel(mdl, q: Array, qd: Array, tau: Array, nrm: Array, c0: float, k: float, ws) -> Array:  # noqa: ANN001
     """Joint accelerations of the plant with the plane's force, eq. (1)."""
+    return _accel_force(mdl, q, qd, tau, nrm, c0, k, ws)[0]
+
+
+@_njit
+def _accel_force(mdl, q: Array, qd: Array, tau: Array, nrm: Array, c0: float, k: float, ws):  # noqa: ANN001, ANN202
+    """Joint accelerations of (1) and the plane's force ``f = k δ n`` at ``q``."""
     x, J, jdqd, M, b, g = _dyn(mdl, q, qd, ws)
     n = b.shape[0]
     Mw = ws[23]
@@ -660,7 +668,8 @@ def _accel(mdl, q: Array, qd: Array, tau: Array, nrm: Array, c0: float, k: float
             rhs[i] -= kd * (J[0, i] * nrm[0] + J[1, i] * nrm[1] + J[2, i] * nrm[2])
         for j in range(n):
             Mw[i, j] = M[i, j]
-    return _solve_in(Mw, rhs)
+    f = kd * nrm if kd > 0.0 else np.zeros(3)
+    return _solve_in(Mw, rhs), f
 
 
 @_njit
@@ -689,10 +698,84 @@ def _rk4_hold(mdl, q, qd, a1, tau, h, nrm, c0, k, wk, stage) -> None:  # noqa: A
         qd[j] = qd[j] + (h / 6.0) * (a1[j] + 2.0 * (a2[j] + a3[j]) + a4[j])
 
 
+@_njit_inline
+def _setpoint(t: float, xd0: Array, xd1: Array, ramp) -> Array:  # noqa: ANN001
+    """x_d at ``t`` of a ramped set point (``simulate._Setup.setpoint``, the same operations).
+
+    ``ramp = (t_switch, speed, start, direction, length)``: before ``t_switch`` x_d0; then
+    ``start + min(1, speed (t - t_switch) / length) direction`` (x_d1 when ``length`` is 0).
+    """
+    t_sw, speed, start, direction, length = ramp
+    if t < t_sw - 1e-12:
+        return xd0
+    if length == 0.0:
+        return xd1
+    return start + min(1.0, speed * (t - t_sw) / length) * direction
+
+
+@_njit
+def _analog_hold(mdl, q, qd, Xa, tau, h, substeps, Af, bf, nrm, c0, k, wk):  # noqa: ANN001, ANN202
+    """One held period of the plant with the analog force filter alongside, RK4
+    (``simulate._analog_period``): the filter ``Ẋ = A_f X + b_f fᵀ`` takes every stage's force."""
+    na = Af.shape[0]
+    for _ in range(substeps):
+        a1, f1 = _accel_force(mdl, q, qd, tau, nrm, c0, k, wk)
+        x1 = _filter_rate(Af, bf, Xa, f1, na)
+        v2 = qd + (0.5 * h) * a1
+        a2, f2 = _accel_force(mdl, q + (0.5 * h) * qd, v2, tau, nrm, c0, k, wk)
+        x2 = _filter_rate(Af, bf, Xa + (0.5 * h) * x1, f2, na)
+        v3 = qd + (0.5 * h) * a2
+        a3, f3 = _accel_force(mdl, q + (0.5 * h) * v2, v3, tau, nrm, c0, k, wk)
+        x3 = _filter_rate(Af, bf, Xa + (0.5 * h) * x2, f3, na)
+        v4 = qd + h * a3
+        a4, f4 = _accel_force(mdl, q + h * v3, v4, tau, nrm, c0, k, wk)
+        x4 = _filter_rate(Af, bf, Xa + h * x3, f4, na)
+        q = q + (h / 6.0) * (qd + 2.0 * (v2 + v3) + v4)
+        qd = qd + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
+        Xa = Xa + (h / 6.0) * (x1 + 2.0 * (x2 + x3) + x4)
+    return q, qd, Xa
+
+
+@_njit_inline
+def _filter_rate(Af: Array, bf: Array, X: Array, f: Array, na: int) -> Array:
+    """``A_f X + b_f fᵀ`` (one column per force component)."""
+    out = np.zeros((na, 3))
+    for r in range(na):
+        for c in range(3):
+            s = 0.0
+            for j in range(na):
+                s += Af[r, j] * X[j, c]
+            out[r, c] = s + bf[r] * f[c]
+    return out
+
+
+@_njit_inline
+def _row_times(c: Array, X: Array) -> Array:
+    """``c X`` for a row ``c`` (the filter's output, one value per force component)."""
+    out = np.zeros(3)
+    for j in range(c.shape[0]):
+        for i in range(3):
+            out[i] += c[j] * X[j, i]
+    return out
+
+
 @_keyed_on_laws
 @_njit
 def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf, T, substeps,  # noqa: ANN001, ANN202
-             steps, rk4, law, gains, md, noise, alpha, r2, v2max):
+             steps, rk4, law, gains, md, noise, r2, v2max, chain, ctrl, ramp):
+    """The loop of ``simulate._run_digital``, step for step (see its numbered comments).
+
+    ``chain = (delay, Φ_f, Γ_f, C_f, x_rest, A_a, b_a, C_a)``: the sensor's delay in samples,
+    the digital filter (no rows: none; ``x_rest`` its state at rest per unit input) and the
+    analog filter (no rows: none). ``ctrl = (variant, threshold, limit, late)``: the integral
+    (0 always, 1 in_contact, 2 clamped), the in_contact threshold (N), the clamp (N s) and the
+    one-sample computation delay. ``ramp``: see :func:`_setpoint` (speed <= 0: a step at
+    ``i_switch``).
+    """
+    delay, Pf, gf, cf, xrest, Af, bfa, ca = chain
+    variant, threshold, limit, late = ctrl
+    ramped = ramp[1] > 0.0
+    nf, na = Pf.shape[0], Af.shape[0]
     nv = q0.shape[0]
     N = steps + 1
     t_o = np.empty(N)
@@ -701,8 +784,11 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
     J_o, int_o, xd_o = np.empty((N, 3, nv)), np.empty((N, 3)), np.empty((N, 3))
     q, qd, integral = q0.copy(), qd0.copy(), integral0.copy()
     x_d = xd0 if i_switch > 0 else xd1
-    f_filt = np.zeros(3)
-    filt_started = False
+    line = np.zeros((max(delay, 1), 3))  # the delay line, a ring buffer of d samples
+    head = 0
+    Xd = np.zeros((nf, 3))
+    Xa = np.zeros((na, 3))
+    tau_held = np.zeros(nv)
     h = T / substeps
     has_noise = noise.shape[0] > 0
     count, diverged = 0, False
@@ -710,7 +796,10 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
     ws, wk = _workspace(nv), _workspace(nv)  # the sample's and the stages' work arrays
     stage = np.empty((4, nv))
     for i in range(steps + 1):
-        if i == i_switch:
+        t = i * T
+        if ramped:
+            x_d = _setpoint(t, xd0, xd1, ramp)
+        elif i == i_switch:
             x_d = xd1
         x, J, jdqd, M, b, g = _dyn(mdl, q, qd, ws)
         xdot = _mv(J, qd)
@@ -718,21 +807,66 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
         if not _inside(x, xdot, x_inf, r2, v2max):
             diverged, x_div, xdot_div = True, x.copy(), xdot
             break
-        fm = f + noise[i] if has_noise else f
-        if alpha < 1.0:
-            f_filt = fm if not filt_started else f_filt + alpha * (fm - f_filt)
-            filt_started = True
-            fm = f_filt
+        # 1. sense: the contact force, or the analog filter's output (at rest on the first force)
+        if na > 0:
+            if i == 0:
+                Xa[0] = f
+            fm = _row_times(ca, Xa)
+        else:
+            fm = f
+        if has_noise:
+            fm = fm + noise[i]
+        # 2. delay line (before the first sample it holds the first sample)
+        if delay > 0:
+            if i == 0:
+                for j in range(delay):
+                    line[j] = fm
+            out = line[head].copy()
+            line[head] = fm
+            head = (head + 1) % delay
+            fm = out
+        # 3. digital filter, updated with the current sample and read after the update
+        if nf > 0:
+            if i == 0:  # at rest: the steady state of the first sample
+                for r in range(nf):
+                    Xd[r] = xrest[r] * fm
+            Xn = np.zeros((nf, 3))
+            for r in range(nf):
+                for c in range(3):
+                    s = 0.0
+                    for j in range(nf):
+                        s += Pf[r, j] * Xd[j, c]
+                    Xn[r, c] = s + gf[r] * fm[c]
+            Xd = Xn
+            fm = _row_times(cf, Xd)
+        # 4. command from the integral before its update
         tau = _law(law, gains, f_d, md, x, J, xdot, fm, integral, x_d, jdqd, M, b, g)
-        t_o[i] = i * T
+        t_o[i] = t
         q_o[i], qd_o[i], x_o[i], J_o[i], xdot_o[i] = q, qd, x, J, xdot
         f_o[i], fm_o[i], tau_o[i], int_o[i], xd_o[i] = f, fm, tau, integral, x_d
         count = i + 1
         if i == steps:
             break
-        # digital integral of the force error (rectangle rule, held with the sample)
-        integral = integral + T * (f_d - fm)
-        # the plant over one period with tau held (zero-order hold)
+        # 5. integral update (rectangle rule, held with the sample), as the variant says
+        if variant == 0:
+            integral = integral + T * (f_d - fm)
+        elif variant == 1:
+            if _dot(nrm, fm) > threshold:
+                integral = integral + T * (f_d - fm)
+        else:  # clamped: anti-windup, ||integral|| <= limit
+            integral = integral + T * (f_d - fm)
+            norm = np.sqrt(_dot(integral, integral))
+            if norm > limit:
+                integral = integral * (limit / norm)
+        # 6. computation delay: hold the previous sample's command (the first's on the first)
+        if late:
+            if i == 0:
+                tau_held[:] = tau
+            tau, tau_held = tau_held, tau
+        # 7. the plant over one period with tau held (zero-order hold)
+        if na > 0:
+            q, qd, Xa = _analog_hold(mdl, q, qd, Xa, tau, h, substeps, Af, bfa, nrm, c0, k, wk)
+            continue
         for s in range(substeps):
             if s == 0:  # first stage at the sample: reuse the measured kinematics
                 a1 = _solve(M, (tau - _mtv(J, f) if delta > 0.0 else tau) - b)
@@ -759,8 +893,8 @@ def _cont_deriv(mdl, q, qd, integral, x_d, nrm, c0, k, f_d, law, gains, md, ws):
 
 @_keyed_on_laws
 @_njit
-def _continuous(mdl, q0, qd0, integral0, xd0, xd1, t_switch, nrm, c0, k, f_d, x_inf, h, steps,  # noqa: ANN001, ANN202
-                rk4, law, gains, md, r2, v2max):
+def _continuous(mdl, q0, qd0, integral0, xd0, xd1, nrm, c0, k, f_d, x_inf, h, steps,  # noqa: ANN001, ANN202
+                rk4, law, gains, md, r2, v2max, ramp):
     nv = q0.shape[0]
     N = steps + 1
     t_o = np.empty(N)
@@ -773,7 +907,7 @@ def _continuous(mdl, q0, qd0, integral0, xd0, xd1, t_switch, nrm, c0, k, f_d, x_
     ws, wk = _workspace(nv), _workspace(nv)  # the sample's and the stages' work arrays
     for i in range(steps + 1):
         t = i * h
-        x_d = xd1 if t >= t_switch - 1e-12 else xd0
+        x_d = _setpoint(t, xd0, xd1, ramp)
         x, J, jdqd, M, b, g = _dyn(mdl, q, qd, ws)
         xdot = _mv(J, qd)
         _, f = _contact(nrm, x, c0, k)
@@ -863,12 +997,30 @@ class CompiledRun:
         Digital: plant steps per sample.
     noise : (steps + 1, 3) array or None
         Digital: sensor noise per sample, N.
-    alpha : float
-        Digital: filter coefficient ``1 - exp(-T/tau_f)``; 1 without filter.
+    delay_samples : int
+        Digital: the force sensor's delay, samples.
+    digital_filter : tuple or None
+        Digital: ``(Φ_f, Γ_f, C_f)`` of the filter on the samples (ZOH equivalent, updated with
+        the current sample and read after the update); None without one.
+    analog_filter : tuple or None
+        Digital: ``(A_f, B_f, C_f)`` of the filter acting before the sampler, integrated with
+        the plant; None without one.
+    integral : {"always", "in_contact", "clamped"}
+        Digital: the force integral's variant (:class:`lyapforce.spec.IntegralVariant`).
+    threshold : float
+        Digital, ``in_contact``: the normal force above which the integral runs, N.
+    integral_limit : float
+        Digital, ``clamped``: the bound of ``‖∫‖``, N s.
+    computation_delay : int
+        Digital: 0 or 1 samples between sampling and applying the command.
+    ramp_from : (3,) array or None
+        Start of the set-point ramp (None: x_d steps to ``x_d1``), m.
+    ramp_speed : float or None
+        Speed of the set-point ramp from ``t_switch`` on, m/s.
     h : float
         Continuous: integration step, s.
     t_switch : float
-        Continuous: time of the set-point change, s.
+        Time of the set-point change, s (continuous), and the start of a ramp (both loops).
     """
 
     controller: str
@@ -892,9 +1044,17 @@ class CompiledRun:
     i_switch: int = 0
     substeps: int = 1
     noise: Array | None = None
-    alpha: float = 1.0
+    delay_samples: int = 0
+    digital_filter: tuple | None = None
+    analog_filter: tuple | None = None
+    integral: str = "always"
+    threshold: float = 0.0
+    integral_limit: float = float("inf")
+    computation_delay: int = 0
     h: float | None = None
     t_switch: float = 0.0
+    ramp_from: Array | None = None
+    ramp_speed: float | None = None
 
 
 def run(model: CompiledModel, spec: CompiledRun | None = None, **fields: Any) -> FastRecord:
@@ -914,27 +1074,60 @@ def run(model: CompiledModel, spec: CompiledRun | None = None, **fields: Any) ->
     FastRecord
     """
     r = CompiledRun(**fields) if spec is None else replace(spec, **fields)
-    controller, gains, m_d, q0, qd0 = r.controller, r.gains, r.m_d, r.q0, r.qd0
-    integral0, x_d0, x_d1, n, x0, k, f_d = r.integral0, r.x_d0, r.x_d1, r.n, r.x0, r.k, r.f_d
-    x_inf, steps, integrator, r2, v2max, T = r.x_inf, r.steps, r.integrator, r.r2, r.v2max, r.T
-    i_switch, substeps, noise, alpha, h, t_switch = r.i_switch, r.substeps, r.noise, r.alpha, r.h, r.t_switch
-    gv = np.array([gains.kp, gains.kd, gains.kf, gains.ki], dtype=float)
-    md = 1.0 if m_d is None else float(m_d)  # the paper's law does not read it
-    nrm = np.asarray(n, dtype=float)
-    start = [model.arrays] + [np.array(a, dtype=float) for a in (q0, qd0, integral0, x_d0, x_d1)]
-    plane = (nrm, float(nrm @ np.asarray(x0, dtype=float)), float(k), np.asarray(f_d, dtype=float),
-             np.array(x_inf, dtype=float))
-    law = (integrator == "rk4", _LAW_INDEX[controller], gv, md)
-    if T > 0:
-        nz = np.zeros((0, 3)) if noise is None else np.ascontiguousarray(noise, dtype=float)
-        out = _call(_digital, *start, int(i_switch), *plane, float(T), int(substeps), int(steps), *law,
-                    nz, float(alpha), float(r2), float(v2max))
-        return _record(out, float(T))
-    if h is None:
+    gv = np.array([r.gains.kp, r.gains.kd, r.gains.kf, r.gains.ki], dtype=float)
+    md = 1.0 if r.m_d is None else float(r.m_d)  # the paper's law does not read it
+    nrm = np.asarray(r.n, dtype=float)
+    start = [model.arrays] + [np.array(a, dtype=float) for a in (r.q0, r.qd0, r.integral0, r.x_d0, r.x_d1)]
+    plane = (nrm, float(nrm @ np.asarray(r.x0, dtype=float)), float(r.k), np.asarray(r.f_d, dtype=float),
+             np.array(r.x_inf, dtype=float))
+    law = (r.integrator == "rk4", _LAW_INDEX[r.controller], gv, md)
+    ramp = _ramp(r)
+    if r.T > 0:
+        nz = np.zeros((0, 3)) if r.noise is None else np.ascontiguousarray(r.noise, dtype=float)
+        ctrl = (_INTEGRAL_INDEX[r.integral], float(r.threshold), float(r.integral_limit),
+                bool(r.computation_delay))
+        out = _call(_digital, *start, int(r.i_switch), *plane, float(r.T), int(r.substeps), int(r.steps),
+                    *law, nz, float(r.r2), float(r.v2max), _chain_arrays(r), ctrl, ramp)
+        return _record(out, float(r.T))
+    if r.h is None:
         raise ValueError("a continuous-time run needs its step h")
-    out = _call(_continuous, *start, float(t_switch), *plane, float(h), int(steps), *law,
-                float(r2), float(v2max))
-    return _record(out, float(h))
+    if r.integral != "always" or r.computation_delay or r.delay_samples or r.digital_filter or r.analog_filter:
+        raise ValueError("a continuous-time run has no sensor chain, computation delay or integral variant")
+    out = _call(_continuous, *start, *plane, float(r.h), int(r.steps), *law, float(r.r2), float(r.v2max), ramp)
+    return _record(out, float(r.h))
+
+
+#: Integral variants of the kernels, in the order of :class:`lyapforce.spec.IntegralVariant`.
+_INTEGRAL_INDEX = {"always": 0, "in_contact": 1, "clamped": 2}
+
+
+def _ramp(r: CompiledRun) -> tuple:
+    """The kernels' ramp tuple of :func:`_setpoint` (speed 0: x_d steps at ``t_switch``)."""
+    if r.ramp_speed is None or r.ramp_from is None:
+        z = np.zeros(3)
+        return (float(r.t_switch), 0.0, z, z, 0.0)
+    start = np.array(r.ramp_from, dtype=float)
+    direction = np.array(r.x_d1, dtype=float) - start
+    return (float(r.t_switch), float(r.ramp_speed), start, direction, float(np.linalg.norm(direction)))
+
+
+def _chain_arrays(r: CompiledRun) -> tuple:
+    """The kernels' sensor chain tuple (see :func:`_digital`): empty filters have no rows."""
+    none = (np.zeros((0, 0)), np.zeros(0), np.zeros(0))
+    if r.digital_filter is None:
+        Pf, gf, cf, rest = *none, np.zeros(0)
+    else:
+        Pf = np.ascontiguousarray(r.digital_filter[0], dtype=float)
+        gf = np.ascontiguousarray(np.asarray(r.digital_filter[1], dtype=float).reshape(-1))
+        cf = np.ascontiguousarray(np.asarray(r.digital_filter[2], dtype=float).reshape(-1))
+        rest = np.linalg.solve(np.eye(Pf.shape[0]) - Pf, gf)
+    if r.analog_filter is None:
+        Af, bf, ca = none
+    else:
+        Af = np.ascontiguousarray(r.analog_filter[0], dtype=float)
+        bf = np.ascontiguousarray(np.asarray(r.analog_filter[1], dtype=float).reshape(-1))
+        ca = np.ascontiguousarray(np.asarray(r.analog_filter[2], dtype=float).reshape(-1))
+    return (int(r.delay_samples), Pf, gf, cf, rest, Af, bf, ca)
 
 
 #: Integration samples above which compiling the kernels pays for itself. A cold compile costs

@@ -87,7 +87,6 @@ __all__ = [
     "POINT_MODEL_NOTE",
     "SimulationOptions",
     "simulate",
-    "python_only_reason",
 ]
 
 #: Controllers: the paper's law (16) and full compensation (9)+(11) (:class:`~lyapforce.status.Controller`).
@@ -800,16 +799,8 @@ def _run_setup(
 
 
 def _engine_choice(engine: str, robot: Robot, plan: _Timing) -> str:
-    """The engine that runs: the compiled core only for the law as printed with a first-order filter."""
-    # The compiled core runs the law as printed with a first-order filter; anything else
-    # (delays, second-order filters, gated or clamped integrals, the approach ramp) runs in Python.
-    python_only = python_only_reason(plan.sensor, plan.cspec)
-    if python_only is not None:
-        if engine == "compiled":
-            raise SpecError(
-                "engine", f"the compiled core does not run {python_only}; use engine = 'python' (or 'auto')."
-            )
-        engine = "python"
+    """The engine that runs: both loops run every sensor chain, integral variant, computation
+    delay and set-point ramp, so only the arm model decides (:func:`_engine_for`)."""
     return _engine_for(engine, robot)
 
 
@@ -823,7 +814,7 @@ def _run(
         return _run_compiled(
             robot, controller, gains, ctx.m_d, setup, n=n, x0=x0, k=k, f_d=f_d, x_inf=x_inf, T=plan.T,
             h=plan.h, substeps=plan.substeps, duration=plan.duration, integrator=integrator,
-            sensor=plan.sensor,
+            sensor=plan.sensor, cspec=plan.cspec, f_dn=ctx.f_dn,
         )
     if plan.T > 0:
         return _run_digital(
@@ -835,41 +826,6 @@ def _run(
         robot, law, setup, n=n, x0=x0, k=k, f_d=f_d, x_inf=x_inf, h=plan.h,
         duration=plan.duration, integrator=integrator,
     )
-
-
-def python_only_reason(sensor: SensorModel, controller_spec: Any) -> str | None:
-    """Why a run needs the Python loop: a sensor or controller feature beyond the printed law.
-
-    The digital sensor's delay and second-order filter, the ``in_contact``/``clamped``
-    integral and the set-point speed limit live in :func:`_run_digital` /
-    :func:`_run_continuous` only; an engine that does not implement them must not run them.
-
-    Parameters
-    ----------
-    sensor : SensorModel
-        The run's sensor.
-    controller_spec : ControllerSpec or None
-        The run's integral variant and set-point speed limit.
-
-    Returns
-    -------
-    str or None
-        The first such feature, in words; None when the run uses none of them.
-    """
-    if sensor.delay_samples > 0:
-        return f"a {sensor.delay_samples}-sample sensor delay"
-    if sensor.filter_time_constant > 0 and sensor.filter_order != 1:
-        return "a second-order sensor filter"
-    if sensor.analog:
-        return "an analog sensor filter"
-    if controller_spec is not None:
-        if getattr(controller_spec, "computation_delay", 0):
-            return "a one-sample computation delay"
-        if controller_spec.integral != "always":
-            return f"the {controller_spec.integral!r} force integral"
-        if controller_spec.approach_speed_limit is not None:
-            return "a set-point approach-speed limit"
-    return None
 
 
 # The control law as a function of the sampled measurements. Returns the joint torque.
@@ -1026,14 +982,7 @@ def _run_digital(
     # The digital loop's state-update convention (lyapforce.analysis.digital_loop): analog
     # filter before the sampler, delay line, digital filter, command from the integral before
     # its update, integral update, computation delay, hold.
-    from lyapforce.analysis.sampled import discretize, filter_state_space
-
-    ss = filter_state_space(sensor.spec) if sensor.filter_time_constant > 0 else None
-    analog = ss if sensor.analog else None
-    digital = None
-    if ss is not None and analog is None:
-        Pf, Gf = discretize(ss[0], ss[1], T)
-        digital = (Pf, Gf[:, 0], ss[2][0])
+    analog, digital = _filters(sensor, T)
     d = int(sensor.delay_samples)
     line: collections.deque[Array] | None = None  # the delay line: grows linearly in d
     Xd: Array | None = None  # digital filter state, one column per force component
@@ -1137,6 +1086,24 @@ def _run_digital(
                 qd = qd + h * a1
                 q = q + h * qd
     return rec.finish()
+
+
+def _filters(sensor: SensorModel, T: float) -> tuple[tuple | None, tuple | None]:
+    """The sensor's filter for a digital loop at ``T``: ``(analog, digital)``, at most one set.
+
+    analog ``(A_f, B_f, C_f)`` acts before the sampler, in continuous time
+    (:func:`lyapforce.analysis.sampled.filter_state_space`); digital ``(Φ_f, Γ_f, C_f)`` is its ZOH
+    equivalent on the samples (vectors ``Γ_f``, ``C_f``). Both loops, Python and compiled, read it.
+    """
+    from lyapforce.analysis.sampled import discretize, filter_state_space
+
+    ss = filter_state_space(sensor.spec) if sensor.filter_time_constant > 0 else None
+    if ss is None:
+        return None, None
+    if sensor.analog:
+        return ss, None
+    Pf, Gf = discretize(ss[0], ss[1], T)
+    return None, (Pf, Gf[:, 0], ss[2][0])
 
 
 def _analog_period(q: Array, qd: Array, Xa: Array, tau: Array, h: float, substeps: int,
@@ -1248,9 +1215,10 @@ def _engine_for(engine: str, robot: Robot) -> str:
 def _run_compiled(
     robot: Robot, controller: str, gains: Gains, m_d: float | None, setup: _Setup, *, n: Array,
     x0: Array, k: float, f_d: Array, x_inf: Array, T: float, h: float, substeps: int,
-    duration: float, integrator: str, sensor: SensorModel,
+    duration: float, integrator: str, sensor: SensorModel, cspec: Any = None, f_dn: float = 0.0,
 ) -> RunRecord:
-    """The loop of :func:`_run_digital` (T > 0) or :func:`_run_continuous`, compiled."""
+    """The loop of :func:`_run_digital` (T > 0) or :func:`_run_continuous`, compiled: the same
+    sensor chain, integral variant, computation delay and set-point ramp."""
     from lyapforce.simulation import fastsim as _fastsim
 
     model = _fastsim.export_model(robot)
@@ -1258,15 +1226,21 @@ def _run_compiled(
                   integral0=setup.integral0, x_d0=setup.x_d0, x_d1=setup.x_d1, n=n, x0=x0, k=k,
                   f_d=f_d, x_inf=x_inf, integrator=integrator, r2=tol.DIVERGENCE_DISTANCE**2,
                   v2max=tol.DIVERGENCE_SPEED**2)
+    ramp = dict(t_switch=setup.t_switch, ramp_from=setup.ramp_from, ramp_speed=setup.ramp_speed)
     if T > 0:
         steps, i_switch, noise = _samples(setup, sensor, T, duration)
-        tf = sensor.filter_time_constant
+        analog, digital = _filters(sensor, T)
+        variant = dict(integral="always") if cspec is None else dict(
+            integral=cspec.integral, threshold=cspec.threshold(f_dn),
+            integral_limit=float("inf") if cspec.integral_limit is None else cspec.integral_limit,
+            computation_delay=cspec.computation_delay)
         fr = _fastsim.run(
             model, i_switch=i_switch, T=T, substeps=substeps, steps=steps, noise=noise,
-            alpha=1.0 - math.exp(-T / tf) if tf > 0 else 1.0, **common,
+            delay_samples=sensor.delay_samples, digital_filter=digital, analog_filter=analog,
+            **variant, **ramp, **common,
         )
     else:
-        fr = _fastsim.run(model, t_switch=setup.t_switch, h=h, steps=int(round(duration / h)), **common)
+        fr = _fastsim.run(model, h=h, steps=int(round(duration / h)), **ramp, **common)
     return fr
 
 
