@@ -701,16 +701,14 @@ def _control_laws(S: SimpleNamespace, prove: _Prover) -> dict[str, sp.Matrix]:
 
 
 # --------------------------------------------------------------------------- the derivation
-def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper order
-    t0 = time.perf_counter()
-    S = _make_symbols()
-    prove = _Prover(S.n)
-    obj: dict[str, Any] = {}
-    n, I3, k, x, v, e = S.n, S.I3, S.k, S.x, S.xdot, S.e
-    kp, kd, kf, ki, rho = S.kp, S.kd, S.kf, S.ki, S.rho
-    nnT = n * n.T
+def _take(st: SimpleNamespace, names: str) -> tuple[Any, ...]:
+    """The objects ``names`` (space-separated) of the story so far, in that order."""
+    return tuple(getattr(st, name) for name in names.split())
 
-    # ---- B(x), its derivatives and the Christoffel C; (5) and (35) ------------------------
+
+def _christoffel_stage(st: SimpleNamespace) -> None:
+    """Stage of :func:`_derive_all`: B(x), its derivatives and the Christoffel C; (5) and (35)."""
+    S, v, prove, x, e, obj = _take(st, "S v prove x e obj")
     B, dB = S.B, S.dB
     Bdot = sp.zeros(3, 3)
     for kk in range(3):
@@ -727,12 +725,22 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
     for kk in range(3):
         S_e += e[kk] * dB[kk]
     obj.update(Bdot=Bdot, christoffel=christ, S_e=S_e)
+    st.__dict__.update(B=B, Bdot=Bdot, S_e=S_e, christ=christ, dB=dB)
 
-    # ---- the control laws (9), (11), (16), in the measured force f --------------------------
+
+def _laws_stage(st: SimpleNamespace) -> None:
+    """Stage of :func:`_derive_all`: the control laws (9), (11), (16), in the measured force f."""
+    S, prove, obj = _take(st, "S prove obj")
     laws = _control_laws(S, prove)
     obj.update(laws)
+    st.__dict__.update(laws=laws)
 
-    # ---- contact (6)/(8) and control law (16) in the original coordinates ---------------
+
+def _contact_stage(st: SimpleNamespace) -> None:
+    """Stage of :func:`_derive_all`: contact (6)/(8) and control law (16) in the original coordinates."""
+    (k, nnT, S, n, x, laws, prove, kd, v, kp, kf, ki, I3) = _take(st, (
+        "k nnT S n x laws prove kd v kp kf ki I3"
+    ))
     K = k * nnT  # (8)
     Km = nnT / k  # (14), a generalised inverse of K
     f_d = S.f_dn * n  # f_d in R(K)
@@ -751,8 +759,14 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
         "the force error lies along n: (I - n n^T) df = 0, so the integral w (w(0) = 0) stays on n: w = n omega",
         (I3 - nnT) * df,
     )
+    st.__dict__.update(Cm=Cm, K=K, Km=Km, df=df, dx=dx, f_d=f_d, rhs=rhs)
 
-    # ---- equilibrium (12)-(15) ----------------------------------------------------------
+
+def _equilibrium_stage(st: SimpleNamespace) -> None:
+    """Stage of :func:`_derive_all`: equilibrium (12)-(15)."""
+    (Km, f_d, K, S, I3, n, k, nnT, prove, rhs, v, df, x, obj) = _take(st, (
+        "Km f_d K S I3 n k nnT prove rhs v df x obj"
+    ))
     x_inf = Km * (f_d + K * S.x0) + (I3 - Km * K) * S.x_d  # (12) with K^- for the K^{-1} of the OCR
     x_inf_compact = n * S.f_dn / k + nnT * S.x0 + (I3 - nnT) * S.x_d
     prove("12_compact", ("12",), "x_inf = n f_dn / k + n n^T x0 + (I - n n^T) x_d", x_inf - x_inf_compact)
@@ -779,8 +793,14 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
     prove("12_unique", ("12",), f"the equilibrium equations are linear in (x, omega) with determinant {sp.sstr(det_eq)} != 0",
           sp.Integer(0) if unique else det_eq)
     obj.update(x_inf=x_inf, equilibrium_determinant=det_eq, omega_inf=omega_inf)
+    st.__dict__.update(det_eq=det_eq, x_inf=x_inf)
 
-    # ---- coordinates (17)-(24) ----------------------------------------------------------
+
+def _coordinates_stage(st: SimpleNamespace) -> None:
+    """Stage of :func:`_derive_all`: coordinates (17)-(24)."""
+    (kp, Km, f_d, K, S, n, k, prove, x, v, x_inf, I3, dx, df, ki, nnT, e, obj) = _take(st, (
+        "kp Km f_d K S n k prove x v x_inf I3 dx df ki nnT e obj"
+    ))
     d = kp * Km * (f_d + K * (S.x0 - S.x_d))  # (19)
     d_compact = kp * n * (S.f_dn / k + (n.T * (S.x0 - S.x_d))[0, 0])
     prove("19_compact", ("19",), "d = k_P n (f_dn / k + n^T (x0 - x_d))", d - d_compact)
@@ -801,8 +821,15 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
     prove("24", ("24",), "sdot_n = n^T e", sdot_n_of.subs(back) - (n.T * e)[0, 0])
     omega_of_s = _solve_linear(s_n_of.subs(dict(zip(S.w, n * S.omega, strict=True))) - S.s_n, S.omega, n)
     obj.update(d=d, omega_of_s=omega_of_s, s_n=s_n_of)
+    st.__dict__.update(back=back, d=d, omega_of_s=omega_of_s)
 
-    # ---- closed loop (26)/(27) ---------------------------------------------------------
+
+def _closed_loop_stage(st: SimpleNamespace) -> None:
+    """Stage of :func:`_derive_all`: closed loop (26)/(27)."""
+    (back, S, n, omega_of_s, prove, kp, dx, e, d, ki, k, rhs, v, B, I3, nnT, Cm, obj, Bdot, S_e,
+     K, Km) = _take(st, (
+        "back S n omega_of_s prove kp dx e d ki k rhs v B I3 nnT Cm obj Bdot S_e K Km"
+    ))
     to_z = {**back, **dict(zip(S.w, n * omega_of_s, strict=True))}
     prove("offsets_kp", ("18", "19"), "k_P dx = k_P e - d", (kp * dx).subs(back) - (kp * e - d))
     prove("offsets_ki", ("19", "22"), "k_I int df = k_I k n s_n + d", (ki * S.w).subs(to_z) - (ki * k * n * S.s_n + d))
@@ -828,8 +855,14 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
     ns.C, ns.Bdot, ns.S_e, ns.K, ns.Kminus = Cm, Bdot, S_e, K, Km
     agrees: dict[str, bool] = {}
     agrees["27"] = prove.compare("27_printed", ("27",), "derived F equals printed F", F - paper.build_printed("27", ns))
+    st.__dict__.update(G=G, G1=G1, Ks=Ks, M=M, agrees=agrees, ns=ns)
 
-    # ---- P (30), PF (32), Pdot/2 (33), Vdot (31) ----------------------------------------
+
+def _vdot_stage(st: SimpleNamespace) -> None:
+    """Stage of :func:`_derive_all`: P (30), PF (32), Pdot/2 (33), Vdot (31)."""
+    (B, rho, Ks, G1, n, agrees, prove, ns, M, G, S, x, v, Cm, christ, obj) = _take(st, (
+        "B rho Ks G1 n agrees prove ns M G S x v Cm christ obj"
+    ))
     P = sp.BlockMatrix(
         [
             [B, -rho * B, sp.zeros(3, 1)],
@@ -869,8 +902,14 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
     ns_ch.C = christ
     agrees["34"] = prove.compare("34_printed", ("34",), "with the Christoffel C, Vdot equals printed (34)", Vdot_34 - paper.build_printed("34", ns_ch))
     obj.update(P=P, L=L, PF=PF, Pdot=Pdot, half_Pdot=half_Pdot, core=core, core_sym=core_sym, Vdot_31=Vdot_C, Vdot_34=Vdot_34, V=V)
+    st.__dict__.update(P=P, V=V, Vdot_34=Vdot_34, core_sym=core_sym, z=z)
 
-    # ---- (36): apply (35) and sdot_n = n^T e --------------------------------------------
+
+def _vdot_36_stage(st: SimpleNamespace) -> None:
+    """Stage of :func:`_derive_all`: (36): apply (35) and sdot_n = n^T e."""
+    (core_sym, n, prove, I3, nnT, v, kd, rho, B, e, S_e, S, Vdot_34, ns, agrees, obj) = _take(st, (
+        "core_sym n prove I3 nnT v kd rho B e S_e S Vdot_34 ns agrees obj"
+    ))
     a_ee, c_ee = _iso_plus_nn(core_sym[3:6, 3:6], n)
     sdot_coef = sp.factor(-c_ee)
     prove("36_ee", ("34", "36"), f"e-block of (34) = {sp.sstr(a_ee)} I - k(rho k'_F - k_I) n n^T",
@@ -889,8 +928,14 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
     prove.compare("36_read_sdot", ("36",), "printed (36) with s_n^2 read as sdot_n^2 equals the derivation",
           printed36.subs(S.s_n, (n.T * e)[0, 0]) - Vdot_36.subs(sdot_sub))
     obj.update(Vdot_36=Vdot_36)
+    st.__dict__.update(Vdot_36=Vdot_36, sdot_coef=sdot_coef, sdot_sub=sdot_sub)
 
-    # ---- (38): bound with (37) and (28) -------------------------------------------------
+
+def _bound_38_stage(st: SimpleNamespace) -> None:
+    """Stage of :func:`_derive_all`: (38): bound with (37) and (28)."""
+    (rho, v, S, I3, B, S_e, Vdot_36, e, prove, sdot_coef, ns, agrees, obj) = _take(st, (
+        "rho v S I3 B S_e Vdot_36 e prove sdot_coef ns agrees obj"
+    ))
     slack_B = rho * _q(v, S.lam_M * I3 - B, v)  # >= 0 by (37), rho > 0
     slack_phi = rho / 2 * _q(v, S.phi * I3 + S_e, v)  # >= 0 by (28), rho > 0
     bound = sp.expand(Vdot_36 + slack_B + slack_phi)
@@ -909,8 +954,14 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
                             sp.Matrix([q00 - Q[0, 0], q01 - Q[0, 1]]))
     agrees["38"] = agrees["38"] and legible
     obj.update(Vdot_38_bound=bound, Q38_full=sp.kronecker_product(Q, I3))
+    st.__dict__.update(Q=Q, wv=wv)
 
-    # ---- V (39), (40) -------------------------------------------------------------------
+
+def _forms_39_40_stage(st: SimpleNamespace) -> None:
+    """Stage of :func:`_derive_all`: V (39), (40)."""
+    (P, n, I3, prove, k, wv, S, V, sdot_sub, agrees, ns, v, B, rho, e, obj) = _take(st, (
+        "P n I3 prove k wv S V sdot_sub agrees ns v B rho e obj"
+    ))
     a_p, c_p = _iso_plus_nn(P[3:6, 3:6], n)
     P_xe_full = sp.BlockMatrix([[P[0:3, 0:3], P[0:3, 3:6]], [P[3:6, 0:3], a_p * I3]]).as_explicit()
     p23n = reduce_unit_normal((n.T * P[3:6, 6])[0, 0], n)
@@ -936,8 +987,12 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
     prove("40_eigen", ("40", "43"), "with B = beta I the 6x6 block is P40_xe(beta) (x) I",
           Pb - sp.kronecker_product(P40_xe, I3))
     obj.update(V_39=V_39, V_40=V_40, P_xe=P_xe_full, P40_s=P40_s, schur_xe=schur_xe, T=T)
+    st.__dict__.update(P40_s=P40_s, P40_xe=P40_xe)
 
-    # ---- conditions (41)-(43) by Schur complements --------------------------------------
+
+def _conditions_stage(st: SimpleNamespace) -> None:
+    """Stage of :func:`_derive_all`: conditions (41)-(43) by Schur complements."""
+    Q, P40_s, P40_xe, S, prove, ns, agrees = _take(st, "Q P40_s P40_xe S prove ns agrees")
     conds: dict[str, sp.Rel] = {}
     checks: dict[str, ConditionCheck] = {}
     origin = {
@@ -981,7 +1036,37 @@ def _derive_all() -> Derivation:  # noqa: C901 - one linear story, kept in paper
         (lower if side == "lower" else upper)[eq] = bound_rho
     window = RhoWindow(lower=lower, upper=upper)
     blocks = {"Q38": Q, "P40_xe": P40_xe, "P40_s": P40_s}
+    st.__dict__.update(blocks=blocks, checks=checks, conds=conds, window=window)
 
+
+def _derive_all() -> Derivation:
+    """The derivation in paper order: each stage adds its objects to the story ``st``."""
+    t0 = time.perf_counter()
+    S = _make_symbols()
+    prove = _Prover(S.n)
+    obj: dict[str, Any] = {}
+    n, I3, k, x, v, e = S.n, S.I3, S.k, S.x, S.xdot, S.e
+    kp, kd, kf, ki, rho = S.kp, S.kd, S.kf, S.ki, S.rho
+    nnT = n * n.T
+
+    st = SimpleNamespace(I3=I3, S=S, e=e, k=k, kd=kd, kf=kf, ki=ki, kp=kp, n=n, nnT=nnT, obj=obj,
+                         prove=prove, rho=rho, t0=t0, v=v, x=x)
+    _christoffel_stage(st)
+    _laws_stage(st)
+    _contact_stage(st)
+    _equilibrium_stage(st)
+    _coordinates_stage(st)
+    _closed_loop_stage(st)
+    _vdot_stage(st)
+    _vdot_36_stage(st)
+    _bound_38_stage(st)
+    _forms_39_40_stage(st)
+    _conditions_stage(st)
+    (x, v, e, S, z, n, B, dB, Cm, agrees, obj, checks, window, Q, P40_xe, P40_s, sdot_coef,
+     det_eq, prove, ns, conds, blocks, t0) = _take(st, (
+        "x v e S z n B dB Cm agrees obj checks window Q P40_xe P40_s sdot_coef det_eq "
+        "prove ns conds blocks t0"
+    ))
     symbols = {
         **{name: s for name, s in SYMBOLS.items()},
         "x": x, "xdot": v, "e": e, "s_n": S.s_n, "sdot_n": S.sdot_n, "z": z, "n": n, "B": B, "dB": dB,
