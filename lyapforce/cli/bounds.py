@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -46,7 +46,14 @@ from lyapforce.plant.robots import (
     load_robot,
 )
 from lyapforce.runtime.limits import check_samples
-from lyapforce.spec import RobotSpec, Workspace, default_problem, load_problem, validate_branch
+from lyapforce.spec import (
+    Problem,
+    RobotSpec,
+    Workspace,
+    default_problem,
+    load_problem,
+    validate_branch,
+)
 
 __all__ = [
     "register",
@@ -213,32 +220,63 @@ def bounds_command(
     every IK branch that reaches the box is bounded and the worst case reported. Exit code 3:
     --proof ran out of budget before the gap target (the best proven bounds so far are printed).
     """
-    robot, urdf, frame, lock, lock_values, payload, dof = (
-        arm.robot, arm.urdf, arm.frame, arm.lock, arm.lock_values, arm.payload, arm.dof)
-    workspace, e_max, branch = box.workspace, box.e_max, box.branch
-    reference_orientation, orientation_box, length_scale = (
-        box.reference_orientation, box.orientation_box, box.length_scale)
-    samples, seed, safety_factor, no_refine = search.samples, search.seed, search.safety_factor, search.no_refine
-    proof, tol, time_limit, max_boxes, x_inf = (
-        proving.proof, proving.tol, proving.time_limit, proving.max_boxes, proving.x_inf)
-    check_samples(samples)
+    check_samples(search.samples)
     prob = None if problem is None else load_problem(problem)
-    if prob is not None and prob.robot is None and robot is None and urdf is None:
+    if prob is not None and prob.robot is None and arm.robot is None and arm.urdf is None:
         fail(f"{str(problem)!r} gives its bounds as numbers ([bounds]) and has no [robot] table to bound; "
              "add [robot] and [workspace] tables, or name a model with --robot or --urdf.")
+    proof, budget, centre = _proof_request(prob, proving, search)
+    default = default_problem()
+    spec = _robot_spec(arm, box, prob, default)
+    ws, dws = _workspace(box, prob, spec, default, quiet=quiet or as_json)
+    six = _six_dof_flags(box, dws, arm.dof, spec)
+    if six is not None:
+        _bounds6(spec, arm.dof, ws, six, search, proof, as_json, quiet)
+        return
+    model = load_robot(spec)
+    if proof:
+        _prove(model, ws, spec, box.workspace, centre, budget, as_json, quiet)
+        return
+    try:
+        result = compute_bounds(
+            model, ws, samples=search.samples, seed=search.seed, refine=not search.no_refine,
+            safety_factor=search.safety_factor, show_progress=False if (quiet or as_json) else None,
+        )
+    except SingularWorkspaceError as exc:
+        fail(f"{exc}{_box_hint(spec, box.workspace)}")
+        return
+    if as_json:
+        emit_json(result)
+    else:
+        typer.echo(result.summary())
+
+
+def _proof_request(prob: Problem | None, proving: ProofFlags,
+                   search: SearchFlags) -> tuple[bool, dict[str, float], tuple[float, ...] | None]:
+    """Whether to prove (the flag, or ``workspace.method = "proven"``), its budget and ``--x-inf``;
+    refuses proof flags without a proof and a safety factor with one."""
+    proof = proving.proof
     if prob is not None and prob.workspace is not None and prob.workspace.method == "proven":
         proof = True  # workspace.method = "proven": the problem asks for proven bounds
-    if proof and safety_factor != 1.0:
+    if proof and search.safety_factor != 1.0:
         fail("--safety-factor is a margin for a sampled estimate; proven bounds need none (drop it or --proof).")
-    budget = {k: v for k, v in (("tol", tol), ("time_limit", time_limit), ("max_boxes", max_boxes))
-              if v is not None}
+    budget = {k: v for k, v in (("tol", proving.tol), ("time_limit", proving.time_limit),
+                                ("max_boxes", proving.max_boxes)) if v is not None}
+    x_inf = proving.x_inf
     if not proof and (x_inf is not None or budget):
         given = ", ".join(f"--{k.replace('_', '-')}" for k in ([*budget] + (["x_inf"] if x_inf else [])))
         fail(f"{given} only appl{'ies' if ',' not in given else 'y'} to --proof; add --proof (or drop {given}).")
     centre = parse_floats("--x-inf", x_inf) if x_inf is not None else None
     if centre is not None and len(centre) != 3:
         fail(f"--x-inf: expected three coordinates X,Y,Z (m), got {len(centre)}.")
-    default = default_problem()
+    return proof, budget, centre
+
+
+def _robot_spec(arm: RobotFlags, box: BoxFlags, prob: Problem | None, default: Problem) -> RobotSpec:
+    """The arm bounded: ``--urdf``, the problem's robot with the flags in place of its values, or
+    a built-in (``--robot``, else the default problem's)."""
+    robot, urdf, frame, lock, lock_values, payload = (
+        arm.robot, arm.urdf, arm.frame, arm.lock, arm.lock_values, arm.payload)
     if robot is not None and urdf is not None:
         fail("give either --robot or --urdf, not both.")
     if robot is not None and robot.lower() not in ROBOTS:
@@ -246,12 +284,12 @@ def bounds_command(
     if urdf is not None:
         if not frame:
             fail("--urdf needs --frame F (the operational frame).")
-        if workspace is None and (prob is None or prob.workspace is None):
+        if box.workspace is None and (prob is None or prob.workspace is None):
             fail(
                 "--urdf needs --workspace XMIN:XMAX,YMIN:YMAX,ZMIN:ZMAX (m, in the arm's base frame): "
                 "the default problem's box belongs to the UR5 and says nothing about another arm."
             )
-        spec = RobotSpec(
+        return RobotSpec(
             name="urdf",
             urdf=str(urdf),
             frame=frame,
@@ -259,10 +297,10 @@ def bounds_command(
             lock_values=parse_floats("--lock-values", lock_values),
             payload=0.0 if payload is None else payload,
         )
-    elif robot is None and prob is not None and prob.robot is not None:
+    if robot is None and prob is not None and prob.robot is not None:
         # the problem's robot, with the flags given put in place of its own values
         base = prob.robot
-        spec = RobotSpec(
+        return RobotSpec(
             name=base.name,
             urdf=base.urdf,
             frame=base.frame if frame is None else frame,
@@ -272,78 +310,69 @@ def bounds_command(
             payload=base.payload if payload is None else payload,
             dof=base.dof,
         )
-    else:
-        name = (robot or (default.robot.name if default.robot else "ur5")).lower()
-        spec = RobotSpec(
-            name=name,
-            frame=frame,
-            lock=parse_names(lock),
-            lock_values=parse_floats("--lock-values", lock_values),
-            payload=0.0 if payload is None else payload,
-        )
+    name = (robot or (default.robot.name if default.robot else "ur5")).lower()
+    return RobotSpec(
+        name=name,
+        frame=frame,
+        lock=parse_names(lock),
+        lock_values=parse_floats("--lock-values", lock_values),
+        payload=0.0 if payload is None else payload,
+    )
+
+
+def _workspace(box: BoxFlags, prob: Problem | None, spec: RobotSpec, default: Problem, *,
+               quiet: bool) -> tuple[Workspace, Workspace]:
+    """The position box bounded (``--workspace``, the problem's, a built-in's reachable box, or the
+    default problem's) with its error radius and branch, and the workspace it came from."""
     own_box = prob is not None and prob.workspace is not None
     # a problem's own box is its workspace; the built-in default's box fits only the UR5
     dws = prob.workspace if own_box else (default.workspace or Workspace())  # type: ignore[union-attr]
-    suggested = workspace is None and not own_box and spec.name in SUGGESTED_WORKSPACES
-    if workspace is not None:
-        lower, upper = parse_workspace(workspace)
+    suggested = box.workspace is None and not own_box and spec.name in SUGGESTED_WORKSPACES
+    if box.workspace is not None:
+        lower, upper = parse_workspace(box.workspace)
     elif suggested:
         # The default problem's box does not fit this built-in (robots.SUGGESTED_WORKSPACES).
         lower, upper = SUGGESTED_WORKSPACES[spec.name]
-        if not (quiet or as_json):
-            box = ",".join(f"{a:g}:{b:g}" for a, b in zip(lower, upper, strict=True))
-            typer.echo(f"note: no --workspace given; using {spec.name}'s reachable box {box}.", err=True)
+        if not quiet:
+            text = ",".join(f"{a:g}:{b:g}" for a, b in zip(lower, upper, strict=True))
+            typer.echo(f"note: no --workspace given; using {spec.name}'s reachable box {text}.", err=True)
     else:
         lower, upper = dws.lower, dws.upper
-    if branch is not None:
-        validate_branch("--branch", branch)
+    if box.branch is not None:
+        validate_branch("--branch", box.branch)
     ws = Workspace(
         lower=lower,
         upper=upper,
-        e_max=dws.e_max if e_max is None else e_max,
-        branch=dws.branch if branch is None else branch,
+        e_max=dws.e_max if box.e_max is None else box.e_max,
+        branch=dws.branch if box.branch is None else box.branch,
     )
-    six = {"--reference-orientation": reference_orientation, "--orientation-box": orientation_box,
-           "--length-scale": length_scale}
+    return ws, dws
+
+
+def _six_dof_flags(box: BoxFlags, dws: Workspace, dof: int | None,
+                   spec: RobotSpec) -> dict[str, Any] | None:
+    """The orientation flags of a 6-DOF run (a 6-DOF problem's own pose box, the flags given in
+    its place), or None for a 3-DOF run, which refuses them."""
+    six = {"--reference-orientation": box.reference_orientation, "--orientation-box": box.orientation_box,
+           "--length-scale": box.length_scale}
     if dof is not None and dof not in (3, 6):
         fail(f"--dof: {dof} active joints is not offered; use 3 (position) or 6 (position and orientation).")
     if (dof or spec.dof) == 6:
-        if dws.six_dof_keys:  # a 6-DOF problem's own pose box, the flags given put in its place
+        if dws.six_dof_keys:
             fmt = ",".join
             six = {
-                "--reference-orientation": reference_orientation
+                "--reference-orientation": box.reference_orientation
                 or fmt(repr(v) for v in dws.reference_orientation),  # type: ignore[union-attr]
-                "--orientation-box": orientation_box
+                "--orientation-box": box.orientation_box
                 or fmt(f"{a!r}:{b!r}" for a, b in dws.orientation_box),  # type: ignore[union-attr]
-                "--length-scale": dws.length_scale if length_scale is None else length_scale,
+                "--length-scale": dws.length_scale if box.length_scale is None else box.length_scale,
             }
-        _bounds6(spec, dof, ws, six, samples, seed, no_refine, safety_factor, proof, as_json, quiet)
-        return
+        return six
     given6 = [k for k, v in six.items() if v is not None]
     if given6:
         fail(f"{', '.join(given6)} only appl{'ies' if len(given6) == 1 else 'y'} to --dof 6 (position and "
              "orientation); add --dof 6 or drop them.")
-    model = load_robot(spec)
-    if proof:
-        _prove(model, ws, spec, workspace, centre, budget, as_json, quiet)
-        return
-    try:
-        result = compute_bounds(
-            model,
-            ws,
-            samples=samples,
-            seed=seed,
-            refine=not no_refine,
-            safety_factor=safety_factor,
-            show_progress=False if (quiet or as_json) else None,
-        )
-    except SingularWorkspaceError as exc:
-        fail(f"{exc}{_box_hint(spec, workspace)}")
-        return
-    if as_json:
-        emit_json(result)
-    else:
-        typer.echo(result.summary())
+    return None
 
 
 def parse_intervals(option: str, text: str) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
@@ -355,8 +384,8 @@ def parse_intervals(option: str, text: str) -> tuple[tuple[float, float, float],
 
 
 def _bounds6(
-    spec: RobotSpec, dof: int | None, ws: Workspace, six: dict, samples: int, seed: int, no_refine: bool,
-    safety_factor: float, proof: bool, as_json: bool, quiet: bool,
+    spec: RobotSpec, dof: int | None, ws: Workspace, six: dict, search: SearchFlags, proof: bool,
+    as_json: bool, quiet: bool,
 ) -> None:
     """``bounds --dof 6``: the 6×6 B over a pose box (:func:`lyapforce.plant.bounds.compute_pose_bounds`)."""
     import dataclasses
@@ -392,7 +421,8 @@ def _bounds6(
         return
     arm = load_arm6(spec6, coords)
     result = compute_pose_bounds(
-        arm, box, samples=samples, seed=seed, refine=not no_refine, safety_factor=safety_factor,
+        arm, box, samples=search.samples, seed=search.seed, refine=not search.no_refine,
+        safety_factor=search.safety_factor,
         show_progress=False if (quiet or as_json) else None,
     )
     if as_json:
