@@ -157,19 +157,23 @@ CASES = {
     "digital-semi-implicit": {"integrator": "semi-implicit"},
     "digital-full-unplanned": {"controller": "full", "scenario": "unplanned"},
     "digital-setpoint-substeps": {"scenario": "setpoint", "substeps": 3, "duration": 0.9},
-    "digital-sensor": {"sensor": SensorModel(noise_std=0.5, filter_time_constant=0.004, seed=3)},
+    "digital-sensor": {"sensor": SensorModel(noise_std=0.5, cutoff_hz=40.0, seed=3)},
     "digital-in-contact-ramp": {"controller_spec": ControllerSpec(integral="in_contact",
                                                                   approach_speed_limit=0.05)},
     "digital-clamped-late": {"controller_spec": ControllerSpec(integral="clamped", integral_limit=0.5,
                                                                computation_delay=1),
                              "integrator": "semi-implicit"},
-    "digital-delay-second-order": {"sensor": SensorModel(filter_time_constant=0.002, filter_order=2,
+    "digital-delay-second-order": {"sensor": SensorModel(cutoff_hz=80.0, filter_order=2,
                                                          damping=0.6, delay_samples=3, noise_std=0.2,
                                                          seed=1)},
-    "digital-analog-filter": {"sensor": SensorModel(filter_time_constant=0.003, filter="analog",
+    "digital-analog-filter": {"sensor": SensorModel(cutoff_hz=50.0, filter="analog",
                                                     noise_std=0.1, delay_samples=1),
                               "substeps": 2},
     "continuous-rk4": {"sample_period": 0.0, "step": 1e-3},
+    "continuous-in-contact": {"sample_period": 0.0, "step": 1e-3,
+                              "controller_spec": ControllerSpec(integral="in_contact")},
+    "continuous-clamped": {"sample_period": 0.0, "step": 1e-3, "integrator": "semi-implicit",
+                           "controller_spec": ControllerSpec(integral="clamped", integral_limit=0.5)},
     "continuous-ramp": {"sample_period": 0.0, "step": 1e-3,
                         "controller_spec": ControllerSpec(approach_speed_limit=0.05)},
     "continuous-full-semi-implicit": {"sample_period": 0.0, "step": 1e-3, "controller": "full",
@@ -195,11 +199,15 @@ def test_compiled_runs_match_the_python_loop(case: str, ur5_setup) -> None:
 
 
 @pytest.mark.parametrize("case", ["digital-sensor", "digital-in-contact-ramp", "digital-clamped-late",
-                                  "digital-delay-second-order", "digital-analog-filter"])
-def test_each_digital_feature_changes_the_compiled_run(case: str, ur5_setup) -> None:
+                                  "digital-delay-second-order", "digital-analog-filter",
+                                  "continuous-in-contact", "continuous-clamped", "continuous-ramp"])
+def test_each_loop_feature_changes_the_compiled_run(case: str, ur5_setup) -> None:
     """The cases above are not vacuous: each feature moves the compiled trajectory."""
     problem, robot = ur5_setup
-    kw = {"duration": 0.6, "sample_period": 1e-3, "compute_lyapunov": False, "engine": "compiled"}
+    kw = {"duration": 0.6, "sample_period": 1e-3, "compute_lyapunov": False, "engine": "compiled",
+          "controller_spec": ControllerSpec()}
+    if case.startswith("continuous-"):
+        kw.update(sample_period=0.0, step=1e-3, integrator=CASES[case].get("integrator", "rk4"))
     base = simulate(problem, GAINS, robot=robot, **kw)
     feature = simulate(problem, GAINS, robot=robot, **{**kw, **CASES[case]})
     moved = max(float(np.max(np.abs(getattr(base, name) - getattr(feature, name))))

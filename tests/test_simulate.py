@@ -274,7 +274,7 @@ def test_sensor_noise_is_seeded_and_filtered(ur5):
     from lyapforce.simulation.simulate import SensorModel
 
     p = default_problem()
-    s = SensorModel(noise_std=0.5, filter_time_constant=0.005, seed=3)
+    s = SensorModel(noise_std=0.5, cutoff_hz=30.0, seed=3)
     a = simulate(p, UR5_GAINS, robot=ur5, duration=1.0, sensor=s, compute_lyapunov=False)
     b = simulate(p, UR5_GAINS, robot=ur5, duration=1.0, sensor=s, compute_lyapunov=False)
     np.testing.assert_array_equal(a.f_measured, b.f_measured)
@@ -313,6 +313,26 @@ def test_result_is_json_ready(point_rho):
 def test_bad_settings_name_the_field(kwargs, field):
     with pytest.raises(SpecError, match=field):
         simulate(point_problem(), POINT_GAINS, **kwargs)
+
+
+def test_the_run_sensor_is_the_problem_sensor_with_a_seed():
+    """One sensor type: a run's sensor is a SensorSpec (what the analysis reads) plus a seed."""
+    from lyapforce.simulation.simulate import SensorModel
+    from lyapforce.spec import SensorSpec
+
+    spec = SensorSpec(cutoff_hz=100.0, filter_order=2, damping=0.6, delay_samples=2, noise_std=0.3,
+                      filter="analog")
+    run = SensorModel.from_spec(spec, seed=7)
+    assert isinstance(run, SensorSpec) and run.seed == 7
+    assert all(getattr(run, name) == getattr(spec, name)
+               for name in ("cutoff_hz", "filter_order", "damping", "delay_samples", "noise_std", "filter"))
+    assert run.analog and run.active
+    assert run.filter_time_constant == pytest.approx(1.0 / (2.0 * np.pi * 100.0), rel=1e-15)
+    assert SensorModel().filter_time_constant == 0.0 and not SensorModel().active
+    with pytest.raises(SpecError, match="sensor.filter_order"):
+        SensorModel(filter_order=3)
+    with pytest.raises(SpecError, match="seed"):
+        SensorModel(seed=-1)
 
 
 def test_sensor_needs_a_sample_period():

@@ -884,17 +884,30 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
 
 @_keyed_on_laws
 @_njit
-def _cont_deriv(mdl, q, qd, integral, x_d, nrm, c0, k, f_d, law, gains, md, ws):  # noqa: ANN001, ANN202
+def _cont_deriv(mdl, q, qd, integral, x_d, nrm, c0, k, f_d, law, gains, md, ws, gate):  # noqa: ANN001, ANN202
     x, J, jdqd, M, b, g = _dyn(mdl, q, qd, ws)
     _, f = _contact(nrm, x, c0, k)
     tau = _law(law, gains, f_d, md, x, J, _mv(J, qd), f, integral, x_d, jdqd, M, b, g)
-    return _solve(M, tau - _mtv(J, f) - b), f_d - f
+    return _solve(M, tau - _mtv(J, f) - b), _rate(f_d, f, nrm, gate)
+
+
+@_njit_inline
+def _rate(f_d: Array, f: Array, nrm: Array, gate: float) -> Array:
+    """The continuous integral's rate ``f_d - f`` (0 while ``nᵀf <= gate``; gate -inf: never)."""
+    if _dot(nrm, f) <= gate:
+        return np.zeros(3)
+    return f_d - f
 
 
 @_keyed_on_laws
 @_njit
 def _continuous(mdl, q0, qd0, integral0, xd0, xd1, nrm, c0, k, f_d, x_inf, h, steps,  # noqa: ANN001, ANN202
-                rk4, law, gains, md, r2, v2max, ramp):
+                rk4, law, gains, md, r2, v2max, ramp, ctrl):
+    """The loop of ``simulate._run_continuous``; ``ctrl = (variant, threshold, limit)`` as in
+    :func:`_digital` (in_contact: the integral's rate is 0 while ``nᵀf`` is at or below the
+    threshold; clamped: projected back onto the ball after each step)."""
+    variant, threshold, limit = ctrl
+    gate = threshold if variant == 1 else -np.inf
     nv = q0.shape[0]
     N = steps + 1
     t_o = np.empty(N)
@@ -921,20 +934,20 @@ def _continuous(mdl, q0, qd0, integral0, xd0, xd1, nrm, c0, k, f_d, x_inf, h, st
         count = i + 1
         if i == steps:
             break
-        a1, i1 = _solve(M, tau - _mtv(J, f) - b), f_d - f
+        a1, i1 = _solve(M, tau - _mtv(J, f) - b), _rate(f_d, f, nrm, gate)
         # the step of simulate._run_continuous, line for line: that Python loop is the
         # independent reference this kernel is tested against, so the pair stays written twice
         if rk4:
             v1 = qd
             v2 = qd + (0.5 * h) * a1
             a2, i2 = _cont_deriv(mdl, q + (0.5 * h) * v1, v2, integral + (0.5 * h) * i1, x_d,
-                                 nrm, c0, k, f_d, law, gains, md, wk)
+                                 nrm, c0, k, f_d, law, gains, md, wk, gate)
             v3 = qd + (0.5 * h) * a2
             a3, i3 = _cont_deriv(mdl, q + (0.5 * h) * v2, v3, integral + (0.5 * h) * i2, x_d,
-                                 nrm, c0, k, f_d, law, gains, md, wk)
+                                 nrm, c0, k, f_d, law, gains, md, wk, gate)
             v4 = qd + h * a3
             a4, i4 = _cont_deriv(mdl, q + h * v3, v4, integral + h * i3, x_d,
-                                 nrm, c0, k, f_d, law, gains, md, wk)
+                                 nrm, c0, k, f_d, law, gains, md, wk, gate)
             q = q + (h / 6.0) * (v1 + 2.0 * (v2 + v3) + v4)
             qd = qd + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
             integral = integral + (h / 6.0) * (i1 + 2.0 * (i2 + i3) + i4)
@@ -942,6 +955,10 @@ def _continuous(mdl, q0, qd0, integral0, xd0, xd1, nrm, c0, k, f_d, x_inf, h, st
             qd = qd + h * a1
             q = q + h * qd
             integral = integral + h * i1
+        if variant == 2:  # clamped: projected back onto ||integral|| <= limit after the step
+            norm = np.sqrt(_dot(integral, integral))
+            if norm > limit:
+                integral = integral * (limit / norm)
     return (count, diverged, x_div, xdot_div, t_o, q_o, qd_o, x_o, J_o, xdot_o, f_o, f_o,
             tau_o, int_o, xd_o)
 
@@ -1091,9 +1108,11 @@ def run(model: CompiledModel, spec: CompiledRun | None = None, **fields: Any) ->
         return _record(out, float(r.T))
     if r.h is None:
         raise ValueError("a continuous-time run needs its step h")
-    if r.integral != "always" or r.computation_delay or r.delay_samples or r.digital_filter or r.analog_filter:
-        raise ValueError("a continuous-time run has no sensor chain, computation delay or integral variant")
-    out = _call(_continuous, *start, *plane, float(r.h), int(r.steps), *law, float(r.r2), float(r.v2max), ramp)
+    if r.computation_delay or r.delay_samples or r.digital_filter is not None or r.analog_filter is not None:
+        raise ValueError("a continuous-time run has no sensor chain or computation delay")
+    ctrl = (_INTEGRAL_INDEX[r.integral], float(r.threshold), float(r.integral_limit))
+    out = _call(_continuous, *start, *plane, float(r.h), int(r.steps), *law, float(r.r2), float(r.v2max), ramp,
+                ctrl)
     return _record(out, float(r.h))
 
 

@@ -28,10 +28,11 @@ plant is integrated sample by sample with fixed-step RK4 or semi-implicit Euler)
 in continuous time (``T = 0``; the force integral is then a state of the ODE).
 
 Digital runs follow the problem's ``[sensor]`` (noise, low-pass filter, delay of the force
-signal: :class:`SensorModel`, the same filter as :func:`lyapforce.analysis.sampled.sensor_chain`) and
-``[controller]`` (:class:`lyapforce.spec.ControllerSpec`): the force integral as printed
-(``always``), gated on contact (``in_contact``) or clamped (``clamped``), and an optional speed
-limit on the set point. In contact the variants are the law (16); they differ in free space.
+signal: :class:`SensorModel`, the same filter as :func:`lyapforce.analysis.sampled.sensor_chain`).
+Both kinds follow ``[controller]`` (:class:`lyapforce.spec.ControllerSpec`): the force integral
+as printed (``always``), gated on contact (``in_contact``) or clamped (``clamped``), and an
+optional speed limit on the set point (digital runs also its computation delay). In contact
+the variants are the law (16); they differ in free space.
 
 Each run returns a :class:`SimulationResult` holding the trajectories and
 :class:`SimulationMetrics`, including the proof's Lyapunov function ``V(t)`` of eqs.
@@ -49,7 +50,7 @@ import collections
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
@@ -108,69 +109,40 @@ Array = np.ndarray
 
 # --------------------------------------------------------------------------- data
 @dataclass(frozen=True)
-class SensorModel:
-    """Force-sensor model of a digital run.
+class SensorModel(SensorSpec):
+    """The force sensor of a digital run: the problem's ``[sensor]`` and the seed of its noise.
+
+    A :class:`lyapforce.spec.SensorSpec` (cut-off, order, damping, delay, noise, where the
+    filter acts: the one sensor the analysis and the simulation read) with the seed that makes
+    a noisy run reproducible; the filter is that of
+    :func:`lyapforce.analysis.sampled.sensor_chain` (digital) or
+    :func:`lyapforce.analysis.sampled.filter_state_space` before the sampler (analog).
 
     Parameters
     ----------
-    noise_std : float
-        Standard deviation of white Gaussian noise added to each component of the
-        measured force, N. 0 disables noise.
-    filter_time_constant : float
-        Time constant ``τ_f = 1/(2π f_c)`` of the low-pass filter on the measurement, s
-        (discretised exactly for piecewise-constant input: first order
-        ``a = 1 - exp(-T/tau_f)``; the same filter as the sampled-data analysis,
-        :func:`lyapforce.analysis.sampled.sensor_chain`). 0 disables the filter.
+    cutoff_hz, filter_order, damping, delay_samples, noise_std, filter
+        As :class:`lyapforce.spec.SensorSpec`: cut-off f_c (Hz; None: no filter), 1 or 2,
+        ζ, delay (samples: a shift register, before a digital filter and after an analog
+        one), white noise per component (N), ``"digital"`` or ``"analog"``.
     seed : int
-        Seed of the noise generator (runs are reproducible).
-    filter_order : int
-        1 or 2 (second order ``ω_c²/(s² + 2ζω_c s + ω_c²)``).
-    damping : float
-        ζ of the second-order filter.
-    delay_samples : int
-        Transport delay of the force signal, samples (a shift register; applied before a
-        digital filter, after an analog one).
-    filter : {"digital", "analog"}
-        Where the filter acts (:class:`lyapforce.spec.SensorSpec`): on the samples, or in
-        continuous time on the contact force before the sampler (integrated with the plant).
+        Seed of the noise generator (runs are reproducible), >= 0.
     """
 
-    noise_std: float = 0.0
-    filter_time_constant: float = 0.0
     seed: int = 0
-    filter_order: int = 1
-    damping: float = 0.7071067811865476
-    delay_samples: int = 0
-    filter: str = "digital"
 
     def __post_init__(self) -> None:
-        for name in ("noise_std", "filter_time_constant"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-                raise SpecError(f"sensor.{name}", f"must be a finite number >= 0, got {v!r}.")
-        # The filter order, damping and delay are validated as in the problem's [sensor].
-        SensorSpec(None, self.filter_order, self.damping, self.delay_samples, filter=self.filter)
-        object.__setattr__(self, "delay_samples", int(self.delay_samples))
-
-    @property
-    def spec(self) -> SensorSpec:
-        """The same sensor as a :class:`lyapforce.spec.SensorSpec` (the digital loop's)."""
-        return SensorSpec(self.cutoff_hz, self.filter_order, self.damping, self.delay_samples,
-                          self.noise_std, self.filter)
-
-    @property
-    def analog(self) -> bool:
-        """Whether an analog filter acts before the sampler."""
-        return self.filter_time_constant > 0 and self.filter == "analog"
+        super().__post_init__()
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise SpecError("seed", f"must be a whole number >= 0, got {self.seed!r}.")
 
     @classmethod
-    def from_spec(cls, spec: Any, seed: int = 0) -> SensorModel:
-        """The sensor of a problem's ``[sensor]`` table (:class:`lyapforce.spec.SensorSpec`).
+    def from_spec(cls, spec: SensorSpec, seed: int = 0) -> SensorModel:
+        """The sensor of a problem's ``[sensor]`` table, with the noise seed ``seed``.
 
         Parameters
         ----------
         spec : SensorSpec
-            Cut-off (Hz), filter order and damping, delay (samples), noise (N).
+            Cut-off (Hz), filter order and damping, delay (samples), noise (N), filter kind.
         seed : int
             Seed of the noise generator.
 
@@ -178,20 +150,17 @@ class SensorModel:
         -------
         SensorModel
         """
-        tau = 0.0 if spec.cutoff_hz is None else 1.0 / (2.0 * math.pi * spec.cutoff_hz)
-        return cls(spec.noise_std, tau, seed, spec.filter_order, spec.damping, spec.delay_samples,
-                   spec.filter)
+        return cls(**{f.name: getattr(spec, f.name) for f in fields(SensorSpec)}, seed=seed)
 
     @property
-    def cutoff_hz(self) -> float | None:
-        """Cut-off of the filter, ``1/(2π τ_f)`` Hz (None without a filter)."""
-        tau = self.filter_time_constant
-        return None if tau == 0 else 1.0 / (2.0 * math.pi * tau)
+    def filter_time_constant(self) -> float:
+        """Time constant ``τ_f = 1/(2π f_c)`` of the low-pass filter, s (0 without a filter)."""
+        return 0.0 if self.cutoff_hz is None else 1.0 / (2.0 * math.pi * self.cutoff_hz)
 
     @property
     def active(self) -> bool:
         """Whether the sensor differs from an ideal one."""
-        return self.noise_std > 0 or self.filter_time_constant > 0 or self.delay_samples > 0
+        return self.noise_std > 0 or self.cutoff_hz is not None or self.delay_samples > 0
 
 
 @dataclass(frozen=True)
@@ -729,17 +698,12 @@ def _validated_timing(
         raise SpecError("substeps", f"must be >= 1, got {substeps!r}.")
     sensor = SensorModel.from_spec(problem.sensor) if sensor is None else sensor
     cspec = problem.controller if controller_spec is None else controller_spec
-    if T == 0 and cspec.integral != "always":
-        raise SpecError(
-            "controller.integral",
-            f"the {cspec.integral!r} integral is a digital controller's: give a sample period T > 0.",
-        )
     if T == 0 and sensor.active:
         raise SpecError("sensor", "noise and filter model a sampled sensor: give a sample period T > 0.")
     if T > 0:  # a delay longer than this run never delivers a sample: refused, with its length
         check_delay_within_run(sensor.delay_samples, T, duration)
     if T > 0 and sensor.cutoff_hz is not None:  # the load-time check, at the period of this run
-        SensorSpec(cutoff_hz=sensor.cutoff_hz).check_period(
+        sensor.check_period(
             T, "simulation.sample_period" if sample_period is None else "sample_period")
     if T > 0:
         h = T / int(substeps)
@@ -824,7 +788,7 @@ def _run(
         )
     return _run_continuous(
         robot, law, setup, n=n, x0=x0, k=k, f_d=f_d, x_inf=x_inf, h=plan.h,
-        duration=plan.duration, integrator=integrator,
+        duration=plan.duration, integrator=integrator, cspec=plan.cspec, f_dn=ctx.f_dn,
     )
 
 
@@ -1097,7 +1061,7 @@ def _filters(sensor: SensorModel, T: float) -> tuple[tuple | None, tuple | None]
     """
     from lyapforce.analysis.sampled import discretize, filter_state_space
 
-    ss = filter_state_space(sensor.spec) if sensor.filter_time_constant > 0 else None
+    ss = filter_state_space(sensor) if sensor.cutoff_hz is not None else None
     if ss is None:
         return None, None
     if sensor.analog:
@@ -1141,9 +1105,14 @@ def _analog_period(q: Array, qd: Array, Xa: Array, tau: Array, h: float, substep
 
 def _run_continuous(
     robot: Robot, law: Law, setup: _Setup, *, n: Array, x0: Array, k: float, f_d: Array,
-    x_inf: Array, h: float, duration: float, integrator: str,
+    x_inf: Array, h: float, duration: float, integrator: str, cspec: Any = None, f_dn: float = 0.0,
 ) -> RunRecord:
     """Continuous-time controller: the force integral is a state; the law acts at every stage.
+
+    The integral's variant (``cspec.integral``) in continuous time: ``always`` integrates
+    ``f_d - f``; ``in_contact`` integrates it only while ``nᵀf`` exceeds the threshold (its rate is
+    0 otherwise, at every stage); ``clamped`` projects the integral back onto ``‖∫‖ <= limit``
+    after each step.
 
     :func:`lyapforce.simulation.fastsim.run` repeats this loop (and :func:`_run_digital`), compiled, on
     purpose: this one is the independent reference it is tested against. The law is not
@@ -1158,11 +1127,19 @@ def _run_continuous(
     q, qd, integral = setup.q0.copy(), setup.qd0.copy(), setup.integral0.copy()
     rk4 = integrator == "rk4"
     r2, v2max = tol.DIVERGENCE_DISTANCE**2, tol.DIVERGENCE_SPEED**2
+    variant = "always" if cspec is None else cspec.integral
+    gated = variant == "in_contact"
+    threshold = 0.0 if cspec is None else cspec.threshold(f_dn)
+    limit = cspec.integral_limit if variant == "clamped" else None
+
+    def rate(f: Array) -> Array:
+        # the integral's rate: f_d - f; in_contact: 0 while n.f is at or below the threshold
+        return zero if gated and float(n @ f) <= threshold else f_d - f
 
     def deriv(q: Array, qd: Array, integral: Array, x_d: Array) -> tuple[Array, Array]:
         x, J, xdot, _, f = _sense(kin, q, qd, n, c0, k, zero)
         tau = law(q, qd, x, J, xdot, f, integral, x_d)
-        return aba(q, qd, tau - J.T @ f), f_d - f
+        return aba(q, qd, tau - J.T @ f), rate(f)
 
     for i in range(steps + 1):
         t = i * h
@@ -1174,7 +1151,7 @@ def _run_continuous(
         rec.add(t, q, qd, x, J, xdot, f, f, tau, integral, x_d)
         if i == steps:
             break
-        a1, i1 = aba(q, qd, tau - J.T @ f), f_d - f
+        a1, i1 = aba(q, qd, tau - J.T @ f), rate(f)
         # _fastsim._continuous writes this step again, compiled: this loop is its reference
         if rk4:
             v1 = qd
@@ -1191,6 +1168,10 @@ def _run_continuous(
             qd = qd + h * a1
             q = q + h * qd
             integral = integral + h * i1
+        if limit is not None:  # clamped: projected back onto ||integral|| <= limit after the step
+            norm = float(np.linalg.norm(integral))
+            if norm > limit:
+                integral = integral * (limit / norm)
     return rec.finish()
 
 
@@ -1227,20 +1208,20 @@ def _run_compiled(
                   f_d=f_d, x_inf=x_inf, integrator=integrator, r2=tol.DIVERGENCE_DISTANCE**2,
                   v2max=tol.DIVERGENCE_SPEED**2)
     ramp = dict(t_switch=setup.t_switch, ramp_from=setup.ramp_from, ramp_speed=setup.ramp_speed)
+    variant = dict(integral="always") if cspec is None else dict(
+        integral=cspec.integral, threshold=cspec.threshold(f_dn),
+        integral_limit=float("inf") if cspec.integral_limit is None else cspec.integral_limit)
     if T > 0:
         steps, i_switch, noise = _samples(setup, sensor, T, duration)
         analog, digital = _filters(sensor, T)
-        variant = dict(integral="always") if cspec is None else dict(
-            integral=cspec.integral, threshold=cspec.threshold(f_dn),
-            integral_limit=float("inf") if cspec.integral_limit is None else cspec.integral_limit,
-            computation_delay=cspec.computation_delay)
         fr = _fastsim.run(
             model, i_switch=i_switch, T=T, substeps=substeps, steps=steps, noise=noise,
             delay_samples=sensor.delay_samples, digital_filter=digital, analog_filter=analog,
+            computation_delay=0 if cspec is None else cspec.computation_delay,
             **variant, **ramp, **common,
         )
     else:
-        fr = _fastsim.run(model, h=h, steps=int(round(duration / h)), **ramp, **common)
+        fr = _fastsim.run(model, h=h, steps=int(round(duration / h)), **variant, **ramp, **common)
     return fr
 
 
