@@ -43,3 +43,28 @@ def test_too_slow_a_controller_is_infeasible_and_says_what_to_relax():
     with pytest.raises(InfeasibleError, match="sample_period") as info:
         design(_with_period(0.2), show_progress=False)
     assert "simulation.sample_period" in info.value.blocking
+
+
+def test_the_hint_names_only_settings_that_can_still_move():
+    """limits.kf.min is advised only when above 0; the sensor's filter and delay only when set."""
+    from lyapforce.gains.sampled_design import sampled_hint
+    from lyapforce.spec import GainLimits, Range
+
+    prob = _with_period(0.2)
+    at_zero = replace(prob.limits, kf=Range(0.0, 5.0, "limits.kf"))
+    above = replace(prob.limits, kf=Range(0.5, 5.0, "limits.kf"))
+    assert isinstance(prob.limits, GainLimits)
+    assert "limits.kf.min" not in sampled_hint(at_zero)
+    assert "lower limits.kf.min" in sampled_hint(above)
+    for hint in (sampled_hint(at_zero), sampled_hint(above)):
+        assert hint.startswith("Lower simulation.sample_period") and hint.endswith("raise limits.kd.max.")
+
+    from lyapforce.spec import SensorSpec
+
+    filtered = replace(prob, limits=at_zero, sensor=SensorSpec(cutoff_hz=2.0))
+    with pytest.raises(InfeasibleError) as info:
+        design(filtered, show_progress=False)
+    text = info.value.suggestion
+    assert "Raise sensor.cutoff_hz" in text and "delay_samples" not in text
+    assert "limits.kf.min" not in text
+    assert "sensor's filter." in str(info.value)

@@ -111,6 +111,22 @@ def tune_sampled(
         f"no certified gains within the limits keep the sampled-data loop stable at T = {T:g} s "
         f"(spectral radius {verdict.spectral_radius:.4g} for the last design).",
         blocking=("simulation.sample_period", "limits.kf.min", "limits.kd.max"),
-        suggestion="Lower simulation.sample_period (a faster controller), lower limits.kf.min, "
-        "or raise limits.kd.max.",
+        suggestion=sampled_hint(limits),
     )
+
+
+def sampled_hint(limits: Any) -> str:
+    """What to try when no certified gains keep the sampled loop stable, naming only settings
+    that can still move: ``limits.kf.min`` only when it is above 0.
+
+    Parameters
+    ----------
+    limits : GainLimits
+        The problem's gain limits.
+    """
+    tries = ["lower simulation.sample_period (a faster controller)"]
+    if limits.kf.lo > 0:
+        tries.append("lower limits.kf.min")
+    tries.append("raise limits.kd.max")
+    text = ", ".join(tries[:-1]) + ", or " + tries[-1]
+    return text[0].upper() + text[1:] + "."

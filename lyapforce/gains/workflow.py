@@ -415,12 +415,18 @@ def design(
             msg = str(exc)
             if exc.suggestion and msg.endswith(exc.suggestion):
                 msg = msg[: -len(exc.suggestion)].rstrip()
+            moves = [text for present, text in ((sensor.cutoff_hz is not None, "raise sensor.cutoff_hz"),
+                                                 (sensor.delay_samples > 0, "lower sensor.delay_samples"))
+                     if present]
+            parts = [name for present, name in ((sensor.cutoff_hz is not None, "filter"),
+                                                (sensor.delay_samples > 0, "delay")) if present]
+            tries = " or ".join(moves)
             raise InfeasibleError(
-                f"{msg} The loop includes the force sensor's filter and delay.",
-                blocking=(*exc.blocking, "sensor.cutoff_hz", "sensor.delay_samples"),
-                suggestion="Raise sensor.cutoff_hz or lower sensor.delay_samples (a slower or "
-                "later force signal destabilises the loop); or " + exc.suggestion[0].lower()
-                + exc.suggestion[1:],
+                f"{msg} The loop includes the force sensor's {' and '.join(parts)}.",
+                blocking=(*exc.blocking, *(m.split()[1] for m in moves)),
+                suggestion=tries[0].upper() + tries[1:]
+                + " (a slower or later force signal destabilises the loop); or "
+                + exc.suggestion[0].lower() + exc.suggestion[1:],
             ) from None
         status = SamplePeriodStatus.MET if st.rounds == 1 else SamplePeriodStatus.MET_KF_CAPPED
         res = st.tune
