@@ -474,6 +474,45 @@ def test_vendor_files_state_their_scope(base):
         registry.export_files("ur-force-mode", ctrl)
 
 
+@pytest.mark.parametrize(("sensor", "expected"), [
+    (dict(cutoff_hz=None, delay_samples=0), "none"),
+    (dict(cutoff_hz=50.0, filter_order=1, delay_samples=0), "first-order"),
+    (dict(cutoff_hz=50.0, filter_order=1, delay_samples=1), None),
+    ({}, None),  # the example's second-order filter and 2-sample delay
+    (dict(cutoff_hz=50.0, filter_order=1, delay_samples=0, filter="analog"), None),
+], ids=["ideal", "filter1", "filter1-delay1", "filter2-delay2", "analog1"])
+def test_ros2_filter_coefficient_is_the_analysed_filter_or_left_out(base, sensor, expected):
+    """ros2's exponential smoothing w_j = a r_j + (1 - a) w_(j-1) receives the first-order digital
+    filter exactly: replayed on random samples it gives the analysis' own chain to 1e-14."""
+    import yaml
+
+    from lyapforce.analysis.sampled import sensor_chain
+    from lyapforce.export.vendors import ros2_filter_coefficient
+
+    variant = _variant_design(base, sensor, {"integral": "in_contact"})
+    ctrl = controller_export(variant)
+    alpha, sentence = ros2_filter_coefficient(ctrl)
+    doc = yaml.safe_load(registry.export_files("ros2-admittance", ctrl)["ros2_admittance_controller.yaml"])
+    params = doc["admittance_controller"]["ros__parameters"]
+    if expected is None:
+        assert alpha is None and "ft_sensor" not in params and "Not mappable" in sentence
+        return
+    assert params["ft_sensor"]["filter_coefficient"] == alpha
+    T = ctrl.sample_period
+    if expected == "none":
+        assert alpha == 1.0
+        return
+    assert alpha == pytest.approx(1.0 - np.exp(-2.0 * np.pi * 50.0 * T), rel=1e-13)
+    A, B, C, D = sensor_chain(variant.problem.sensor, T)
+    r = np.random.default_rng(5).normal(size=200)
+    s, w = np.zeros(A.shape[0]), 0.0
+    for rj in r:
+        m = float(np.ravel(C @ s)[0] + np.ravel(D)[0] * rj)
+        s = A @ s + np.ravel(B) * rj
+        w = alpha * rj + (1.0 - alpha) * w  # control_toolbox filters::exponentialSmoothing
+        assert w == pytest.approx(m, rel=1e-12, abs=1e-14)
+
+
 def test_python_export_is_dependency_free(base, tmp_path):
     path = tmp_path / "lyapforce_controller.py"
     path.write_text(python_module(controller_export(base)))

@@ -14,7 +14,8 @@ does not cover. The parameter names are those of the controllers' own sources:
   ``admittance.damping_ratio`` (ζ = D / (2 sqrt(M S))), ``admittance.stiffness`` (6 entries:
   x, y, z, rx, ry, rz) of ``src/admittance_controller_parameters.yaml``; its rule is
   ``M ẍ + D ẋ + K x = F`` on the measured wrench, integrated into a reference for an inner
-  position loop.
+  position loop; ``ft_sensor.filter_coefficient`` (control_toolbox's exponential smoothing)
+  receives the analysed first-order digital filter exactly, when that is the sensor.
 * FZI ``cartesian_controllers`` compliance controller: ``stiffness.trans_x/_y/_z`` (w.r.t.
   ``compliance_ref_link``) of ``cartesian_controller_examples/config/example_controllers.yaml``.
 * UR ``force_mode``: refused (:data:`UR_FORCE_MODE_REASON`).
@@ -27,7 +28,8 @@ import math
 from lyapforce.errors import SpecError
 from lyapforce.export.controller import ControllerExport
 
-__all__ = ["franka_impedance", "ros2_admittance", "fzi_compliance", "ur_force_mode", "UR_FORCE_MODE_REASON"]
+__all__ = ["franka_impedance", "ros2_admittance", "ros2_filter_coefficient", "fzi_compliance", "ur_force_mode",
+           "UR_FORCE_MODE_REASON"]
 
 #: Why no parameter file is written for UR's force_mode.
 UR_FORCE_MODE_REASON = (
@@ -127,6 +129,7 @@ def ros2_admittance(ctrl: ControllerExport) -> str:
     """
     mass = float(ctrl.bounds["lambda_max"])
     zeta = ctrl.kd / (2.0 * math.sqrt(mass * ctrl.kp))
+    alpha, filter_line = ros2_filter_coefficient(ctrl)
     lines = [
         "ros2_controllers admittance_controller: admittance parameters (x, y, z, rx, ry, rz).",
         "", *_provenance(ctrl), "",
@@ -140,8 +143,8 @@ def ros2_admittance(ctrl: ControllerExport) -> str:
         f"Not mappable: the force set point f_d = {ctrl.f_dn!r} N along n, the force gain k_F = "
         f"{ctrl.kf!r} (F enters with gain 1: exact only for k_F = 0), the force integral k_I = "
         f"{ctrl.ki!r} 1/s (none: the contact force settles where k_P's spring and the surface "
-        "balance, not at f_d), the analysed sensor filter and delay (ft_sensor.filter_coefficient "
-        "is its own exponential filter: not mapped), T, joint_damping.",
+        "balance, not at f_d), T, joint_damping.",
+        filter_line,
         "Sign: the admittance reads the sensor's wrench (the reaction on the arm), which is -f of "
         "the paper.",
         "Rotational entries (rx, ry, rz) are not covered: unselected here; their numbers only fill "
@@ -156,7 +159,52 @@ def ros2_admittance(ctrl: ControllerExport) -> str:
         f"      damping_ratio: [{_num(zeta)}, {_num(zeta)}, {_num(zeta)}, 1.0, 1.0, 1.0]\n"
         f"      stiffness: [{_num(ctrl.kp)}, {_num(ctrl.kp)}, {_num(ctrl.kp)}, 0.0, 0.0, 0.0]\n"
     )
+    if alpha is not None:
+        body += f"    ft_sensor:\n      filter_coefficient: {_num(alpha)}\n"
     return _comment(lines) + body
+
+
+def ros2_filter_coefficient(ctrl: ControllerExport) -> tuple[float | None, str]:
+    """``ft_sensor.filter_coefficient`` of the analysed sensor, when it is one, and the sentence saying so.
+
+    The admittance controller smooths the wrench with control_toolbox's
+    ``exponentialSmoothing``: ``w_j = α r_j + (1 - α) w_{j-1}``. That is the digital loop's
+    first-order filter on the samples (:func:`lyapforce.analysis.sampled.sensor_chain`,
+    ``m_j = m_{j-1} + a (r_j - m_{j-1})``, ``a = 1 - exp(-2π f_c T)``) exactly, so α = a; no
+    filter is α = 1. A second-order or analog filter, or a delay line, has no such parameter:
+    then None (the key is left out and the sentence says the controller's own default filter
+    is not what was analysed).
+
+    Parameters
+    ----------
+    ctrl : ControllerExport
+
+    Returns
+    -------
+    (float or None, str)
+    """
+    sensor = ctrl.sensor
+    if sensor.delay_samples == 0 and sensor.cutoff_hz is None:
+        return 1.0, ("ft_sensor.filter_coefficient <- 1.0 exactly: the analysed loop has no force filter "
+                     "(the controller's default 0.05 would add one nobody analysed).")
+    if sensor.delay_samples == 0 and sensor.filter == "digital" and sensor.filter_order == 1:
+        a = float(sensor.D)  # m_j = (1 - a) s_j + a r_j: the chain's feed-through is a
+        return a, (f"ft_sensor.filter_coefficient <- {a!r} exactly: the analysed first-order digital "
+                   f"filter at f_c = {sensor.cutoff_hz!r} Hz and T = {ctrl.sample_period!r} s "
+                   "(a = 1 - exp(-2 pi f_c T)), the same exponential smoothing; the controller starts "
+                   "it from zero, the analysed loop from the first sample.")
+    what = []
+    if sensor.cutoff_hz is not None and (sensor.filter != "digital" or sensor.filter_order != 1):
+        what.append(f"a {'second-order' if sensor.filter_order == 2 else 'first-order'} "
+                    f"{sensor.filter} filter at {sensor.cutoff_hz!r} Hz")
+    elif sensor.cutoff_hz is not None:
+        what.append(f"a first-order digital filter at {sensor.cutoff_hz!r} Hz")
+    if sensor.delay_samples:
+        what.append(f"a {sensor.delay_samples}-sample delay")
+    return None, ("Not mappable: the analysed sensor (" + " and ".join(what) + ") has no "
+                  "ft_sensor.filter_coefficient equivalent (that is one first-order exponential "
+                  "filter, no delay); the key is left out, and the controller's own filter is not "
+                  "what was analysed.")
 
 
 def fzi_compliance(ctrl: ControllerExport) -> str:
