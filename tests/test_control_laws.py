@@ -72,6 +72,40 @@ def test_generated_laws_equal_the_derivation_at_random_points(rng, key: str, obj
             np.testing.assert_allclose(got, ref, rtol=SYMPY_RTOL, atol=0.0)
 
 
+@pytest.mark.parametrize("key,obj", [("component", "law_16"), ("integral", "integral_16")],
+                         ids=["u_i of 16", "integral update"])
+def test_component_laws_equal_each_row_of_the_derivation(rng, key: str, obj: str) -> None:
+    """The per-component laws give every row of the derived 3x1 law, on floats and on arrays."""
+    laws, d = results.control_laws(), derive()
+    law, params = getattr(laws, key), laws.parameters[key]
+    for _ in range(5):
+        v = _point(rng)
+        v.update(g=rng.uniform(-2.0, 2.0, 3), T=rng.uniform(1e-4, 1e-2))
+        sym = {name: v[name] for name in params}
+        ref = _sympy(d.objects[obj], sym, d)
+        vectors = [p for p in params if np.ndim(v[p]) == 1]
+        for i in range(3):  # floats, component by component
+            got = law(*[float(v[p][i]) if p in vectors else v[p] for p in params])
+            assert got == pytest.approx(ref[i], rel=SYMPY_RTOL, abs=SYMPY_RTOL * np.abs(ref).max())
+        np.testing.assert_allclose(law(*[v[p] for p in params]), ref, rtol=SYMPY_RTOL,
+                                   atol=SYMPY_RTOL * np.abs(ref).max())  # arrays broadcast
+
+
+def test_integral_update_is_the_rectangle_rule(rng) -> None:
+    """Independently: w + T (f_d - f), and the integral enters (16) as k_I w."""
+    laws = results.control_laws()
+    for _ in range(10):
+        v = _point(rng)
+        T = rng.uniform(1e-4, 1e-2)
+        np.testing.assert_allclose(laws.integral(T, v["w"], v["f_d"], v["f"]), v["w"] + T * (v["f_d"] - v["f"]),
+                                   rtol=1e-15, atol=1e-15)
+        base = laws.component(v["kp"], v["kd"], v["kf"], v["ki"], v["x"], v["xdot"], v["x_d"], v["f_d"], v["f"],
+                              v["w"], 0.0)
+        moved = laws.component(v["kp"], v["kd"], v["kf"], v["ki"], v["x"], v["xdot"], v["x_d"], v["f_d"], v["f"],
+                               v["w"] + 1.0, 0.0)
+        np.testing.assert_allclose(moved - base, v["ki"], rtol=1e-12)
+
+
 def test_paper_law_is_J_transpose_u_of_16(rng) -> None:
     """tau = J^T u with u of (16) as printed and g = J^-T g_Q (3c), evaluated with numpy."""
     laws = results.control_laws()

@@ -462,10 +462,29 @@ def test_bad_sensor_and_controller_input_names_the_field(tables, field):
         problem_from_dict(data)
 
 
-def test_continuous_run_refuses_digital_integral_variants():
-    p = _point_problem(T=0.0, controller=ControllerSpec(integral="in_contact"))
-    with pytest.raises(SpecError, match="controller.integral"):
-        simulate(p, Gains(1000.0, 100.0, 0.0, 5.0), robot=_robot(), sample_period=0.0)
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_continuous_run_gates_and_clamps_the_integral(engine):
+    """In continuous time too: in_contact holds the integral at 0 in free space (always winds it
+    up at f_d N s per s), and clamped keeps |w| <= its limit."""
+    gains = Gains(1000.0, 100.0, 0.0, 5.0)
+    kw = dict(robot=_robot(), sample_period=0.0, step=1e-3, scenario="unplanned", duration=1.0,
+              compute_lyapunov=False, engine=engine)
+    runs = {variant: simulate(_point_problem(T=0.0, controller=spec), gains, **kw)
+            for variant, spec in (("always", ControllerSpec()),
+                                  ("in_contact", ControllerSpec(integral="in_contact")),
+                                  ("clamped", ControllerSpec(integral="clamped", integral_limit=0.05)))}
+    n = np.array([0.0, 0.0, 1.0])
+    free = runs["in_contact"].f @ n <= 1.0  # the default threshold, f_d / 10
+    first = int(np.argmin(free))  # the first sample above the threshold
+    assert first > 10  # the run starts in free space
+    assert np.all(runs["in_contact"].force_integral[:first] == 0.0)
+    always = runs["always"]
+    before = int(np.argmax(always.f @ n > 0.0))  # its own first contact (it winds up, so sooner)
+    assert before > 10
+    np.testing.assert_allclose((always.force_integral @ n)[:before], 10.0 * always.t[:before], rtol=1e-9,
+                               atol=1e-12)
+    assert np.max(np.linalg.norm(runs["clamped"].force_integral, axis=1)) <= 0.05 * (1 + 1e-12)
+    assert np.max(np.linalg.norm(runs["always"].force_integral, axis=1)) > 0.05
 
 
 def test_environment_helper_is_consistent():

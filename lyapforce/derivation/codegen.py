@@ -45,7 +45,7 @@ from lyapforce.derivation.symbolic import (
 from lyapforce.runtime.io import atomic_write
 
 __all__ = [
-    "AFFINE_GAINS", "LAW_TABLE", "affine_parts", "form_table", "derived_forms", "law_sources", "laws_hash",
+    "AFFINE_GAINS", "COMPONENT_LAWS", "LAW_TABLE", "affine_parts", "law_component", "form_table", "derived_forms", "law_sources", "laws_hash",
     "derived_laws", "report_of", "module_source", "write_module", "main",
 ]
 
@@ -54,13 +54,28 @@ __all__ = [
 #: (the force set point), ``f`` (the measured force), ``w`` (the force integral), ``g_Q``,
 #: ``b_Q`` (``C_Q q̇ + g_Q``) and ``Jdot_qd`` (``J̇ q̇``) are sequences of 3 floats, read as
 #: ``x[i]``; ``J`` and ``B_Q`` are 3x3, read as ``J[i][j]`` (a numpy array or nested lists).
-#: Each function returns the joint torque as a tuple of 3 floats.
+#: ``T`` is the sample period (s), ``g`` the gravity term g(x) in operational space. The torque
+#: laws return the joint torque as a tuple of 3 floats; the laws of :data:`COMPONENT_LAWS`
+#: return one component (u_i of (16); the force integral after one sample period).
 LAW_TABLE: dict[str, tuple[str, str, tuple[str, ...]]] = {
     "paper": ("tau_16", "joint torque of the law (16), J^T (u - g) + g_Q",
               ("kp", "kd", "kf", "ki", "x", "xdot", "x_d", "f_d", "f", "w", "J", "g_Q")),
     "full": ("tau_9", "joint torque of full compensation (9) with the input (11)",
              ("kp", "kd", "kf", "ki", "m_d", "x", "xdot", "x_d", "f_d", "f", "w", "J", "B_Q", "b_Q", "Jdot_qd")),
+    "component": ("law_16", "u_i of the law (16), one component (arguments scalars or arrays)",
+                  ("kp", "kd", "kf", "ki", "x", "xdot", "x_d", "f_d", "f", "w", "g")),
+    "integral": ("integral_16", "digital update of the force integral of (16), w_i + T (f_d,i - f_i)",
+                 ("T", "w", "f_d", "f")),
 }
+
+#: The laws of :data:`LAW_TABLE` written per component: their vector parameters are one
+#: component (a float, or a numpy array of them: the functions broadcast), checked by
+#: :func:`law_component` to act component by component (scalar gains), so the same function
+#: serves m = 3, m = 6 and vectorised runs.
+COMPONENT_LAWS: tuple[str, ...] = ("component", "integral")
+
+#: Scalar (non-component) parameters of the laws.
+_LAW_SCALARS: tuple[str, ...] = ("kp", "kd", "kf", "ki", "m_d", "T")
 
 #: The gains in which the blocks are affine, in the order of the parts ``c_0, c_kp, c_kd,
 #: c_kf, c_ki`` of :func:`affine_parts`.
@@ -264,8 +279,42 @@ def _function_source(fname: str, syms: list[sp.Symbol], entries: list[Any], *, c
 def _law_parameters() -> dict[str, Any]:
     """Parameter name of :data:`LAW_TABLE` -> its symbol (scalar) or symbol matrix."""
     S = _make_symbols()
-    names = ("x", "xdot", "x_d", "f_d", "f", "w", "J", "B_Q", "b_Q", "g_Q", "Jdot_qd", "m_d")
+    names = ("x", "xdot", "x_d", "f_d", "f", "w", "g", "J", "B_Q", "b_Q", "g_Q", "Jdot_qd", "m_d", "T")
     return {**SYMBOLS, **{name: getattr(S, name) for name in names}}
+
+
+def law_component(expr: sp.Matrix, symbols: Any, scalars: tuple[str, ...],
+                  vectors: tuple[str, ...]) -> sp.Expr:
+    """Row 0 of a law, after checking that every row is row 0 in its own components.
+
+    Parameters
+    ----------
+    expr : sympy Matrix
+        The law, m x 1.
+    symbols : namespace
+        The derivation's symbols (:func:`lyapforce.derivation.symbolic._make_symbols`).
+    scalars, vectors : tuple of str
+        Names (attributes of ``symbols``) of the scalar and of the vector arguments.
+
+    Returns
+    -------
+    sympy Expr
+
+    Raises
+    ------
+    ValueError
+        If a row couples components (then the law cannot be written per component).
+    """
+    own_scalars = {getattr(symbols, name) for name in scalars}
+    for r in range(expr.rows):
+        own = own_scalars | {getattr(symbols, name)[r] for name in vectors}
+        if not expr[r].free_symbols <= own:
+            raise ValueError(f"row {r} of the law couples components: it holds "
+                             f"{sorted(map(str, expr[r].free_symbols - own))}")
+        sub = {getattr(symbols, name)[r]: getattr(symbols, name)[0] for name in vectors}
+        if sp.expand(expr[r].xreplace(sub) - expr[0]) != 0:
+            raise ValueError(f"row {r} of the law is not row 0 in its own components")
+    return expr[0]
 
 
 def law_sources(d: Derivation) -> list[tuple[str, str, tuple[str, ...], str, str]]:
@@ -288,11 +337,21 @@ def law_sources(d: Derivation) -> list[tuple[str, str, tuple[str, ...], str, str
         If a law holds a symbol that is not one of its parameters.
     """
     table = _law_parameters()
+    S = _make_symbols()
     out = []
     for key, (obj, name, params) in LAW_TABLE.items():
         expr = sp.Matrix(d.objects[obj])
         names: dict[sp.Symbol, str] = {}
-        for p in params:
+        if key in COMPONENT_LAWS:
+            vectors = tuple(p for p in params if p not in _LAW_SCALARS and p not in SYMBOLS)
+            try:
+                expr = sp.Matrix([law_component(expr, S, tuple(p for p in params if p not in vectors),
+                                                vectors)])
+            except ValueError as exc:
+                raise DerivationError(f"law {key}: {exc}") from None
+            names = {**{table[p]: p for p in params if p not in vectors},
+                     **{table[p][0]: p for p in vectors}}
+        for p in params if key not in COMPONENT_LAWS else ():
             m = table[p]
             if isinstance(m, sp.MatrixBase):
                 for i in range(m.rows):
@@ -308,7 +367,10 @@ def law_sources(d: Derivation) -> list[tuple[str, str, tuple[str, ...], str, str
         printer = _LawPrinter(names)
         lines = [f"def {fname}({', '.join(params)}):", f'    """The {name} (generated)."""']
         lines += [f"    {printer.doprint(s_)} = {printer.doprint(e)}" for s_, e in cses]
-        lines.append(f"    return ({', '.join(printer.doprint(e) for e in reduced)})")
+        if key in COMPONENT_LAWS:
+            lines.append(f"    return {printer.doprint(reduced[0])}")
+        else:
+            lines.append(f"    return ({', '.join(printer.doprint(e) for e in reduced)})")
         out.append((key, name, params, fname, "\n".join(lines) + "\n"))
     return out
 

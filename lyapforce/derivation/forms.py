@@ -444,8 +444,17 @@ class ControlLaws:
         ``full(kp, kd, kf, ki, m_d, x, xdot, x_d, f_d, f, w, J, B_Q, b_Q, Jdot_qd) -> tau``: the
         joint torque ``B_Q J^-1 (ũ/m_d − J̇ q̇) + b_Q + J^T f`` of full compensation (9) with the
         input ũ of (11), ``b_Q = C_Q q̇ + g_Q``.
+    component : callable
+        ``component(kp, kd, kf, ki, x, xdot, x_d, f_d, f, w, g) -> u_i``: one component of u of
+        the law (16) (scalar gains act per component), on floats or numpy arrays alike (it
+        broadcasts): the 6-coordinate arm and the vectorised approach runs call it.
+    integral : callable
+        ``integral(T, w, f_d, f) -> w+``: the digital loop's update of the force integral,
+        ``w + T (f_d − f)`` per component (the rectangle rule over a sample period T, step 5 of
+        :mod:`lyapforce.analysis.digital_loop`), on floats or arrays; the variants gate or
+        clamp around it.
     parameters : dict of str to tuple of str
-        ``"paper"``, ``"full"`` -> the parameter names in call order (see
+        ``"paper"``, ``"full"``, ``"component"``, ``"integral"`` -> the parameter names in call order (see
         :data:`lyapforce.derivation.codegen.LAW_TABLE`: vectors are sequences of 3 floats, ``J`` and
         ``B_Q`` 3x3, read as ``J[i][j]``). Each function returns a tuple of 3 floats, N m.
     source_hash : str
@@ -456,6 +465,8 @@ class ControlLaws:
 
     paper: Callable[..., tuple[float, float, float]]
     full: Callable[..., tuple[float, float, float]]
+    component: Callable[..., Any]
+    integral: Callable[..., Any]
     parameters: dict[str, tuple[str, ...]]
     source_hash: str
     source: str = "derived"

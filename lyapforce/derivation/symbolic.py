@@ -140,6 +140,7 @@ def _make_symbols() -> SimpleNamespace:
     ns.sdot_n = sp.Symbol("sdot_n", real=True)
     ns.omega = sp.Symbol("omega", real=True)
     ns.f_dn = sp.Symbol("f_dn", real=True)
+    ns.T = sp.Symbol("T", positive=True)  # sample period of the digital loop, s
     ns.I3 = sp.eye(3)
     x1, x2, x3 = ns.x
     idx = [(i, j) for i in range(3) for j in range(i, 3)]
@@ -664,8 +665,9 @@ def _control_laws(S: SimpleNamespace, prove: _Prover) -> dict[str, sp.Matrix]:
     -------
     dict of str to sympy Matrix
         ``"law_11"`` (ũ), ``"law_16"`` (u of (16)), ``"law_9"`` (u of (9), in ``B``, ``C``),
-        ``"tau_16"`` (``J^T (u - g) + g_Q``) and ``"tau_9"`` (``B_Q J^-1 (M_d^-1 ũ - Jdot qdot)
-        + b_Q + J^T f``, with the bias ``b_Q = C_Q qdot + g_Q``), all 3x1.
+        ``"tau_16"`` (``J^T (u - g) + g_Q``), ``"tau_9"`` (``B_Q J^-1 (M_d^-1 ũ - Jdot qdot)
+        + b_Q + J^T f``, with the bias ``b_Q = C_Q qdot + g_Q``) and ``"integral_16"`` (the
+        digital loop's update ``w + T (f_d - f)`` of the force integral), all 3x1.
     """
     f, f_d, v = S.f, S.f_d, S.xdot
     law_11 = law_11_of(S)  # (11): ũ, w = int_0^t (f_d - f)
@@ -697,7 +699,16 @@ def _control_laws(S: SimpleNamespace, prove: _Prover) -> dict[str, sp.Matrix]:
           sp.Matrix(sp.expand(J.T * (u_no_g + g) - t16).doit()))
     prove("3_tau_9", ("3", "9", "10"), "tau = J^T u of (9) is B_Q J^-1 (M_d^-1 u~ - Jdot qdot) + C_Q qdot + g_Q "
           "+ J^T f, by (3a)-(3c)", sp.Matrix(sp.expand(J.T * u9 - t9).doit()))
-    return {"law_11": law_11, "law_16": law_16, "law_9": law_9, "tau_16": tau_16, "tau_9": tau_9}
+    # The digital loop's force integral (lyapforce.analysis.digital_loop, step 5): w of (16) is
+    # int_0^t (f_d - f), entering u as k_I w; over one sample period T, with the force held
+    # with the sample, the rectangle rule gives w+ = w + T (f_d - f).
+    integral_16 = S.w + S.T * (f_d - f)
+    prove("16_integral", ("16",), "the integral enters (16) as k_I w (du/dw = k_I I), and the digital "
+          "update w+ = w + T (f_d - f) is the rectangle rule of w = int_0^t (f_d - f) over T",
+          sp.Matrix.hstack(law_16.jacobian(S.w) - S.ki * sp.eye(3),
+                           (integral_16 - S.w) / S.T - (f_d - f)))
+    return {"law_11": law_11, "law_16": law_16, "law_9": law_9, "tau_16": tau_16, "tau_9": tau_9,
+            "integral_16": integral_16}
 
 
 # --------------------------------------------------------------------------- the derivation
@@ -1072,7 +1083,7 @@ def _derive_all() -> Derivation:
         "x": x, "xdot": v, "e": e, "s_n": S.s_n, "sdot_n": S.sdot_n, "z": z, "n": n, "B": B, "dB": dB,
         "Binv": S.Binv, "C": Cm, "x_d": S.x_d, "x0": S.x0, "f_dn": S.f_dn, "g": S.g, "w": S.w, "omega": S.omega,
         "Bfun": S.Bfun, "f": S.f, "f_d": S.f_d, "m_d": S.m_d, "J": S.J, "B_Q": S.B_Q, "b_Q": S.b_Q, "g_Q": S.g_Q,
-        "Jdot_qd": S.Jdot_qd,
+        "Jdot_qd": S.Jdot_qd, "T": S.T,
     }
     equations = _equation_table(agrees, obj, checks, window, Q, P40_xe, P40_s, sdot_coef, det_eq, prove.proofs, ns)
     return Derivation(

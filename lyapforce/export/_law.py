@@ -1,5 +1,8 @@
-"""The law (16), u_i, printed from the derivation by ``python -m lyapforce.export.lawgen``: do not edit."""
+"""The law (16), u_i, and the digital integral's update, w_i, printed from the derivation by
+``python -m lyapforce.export.lawgen``: do not edit."""
 
 C_LAW = 'p->f_d[i] + g[i] - p->kd*xdot[i] + p->kf*(-fm[i] + p->f_d[i]) + p->ki*s->w[i] + p->kp*(-x[i] + xd[i])'
 PYTHON_LAW = 'p.f_d[i] + g[i] - p.kd*xdot[i] + p.kf*(-fm[i] + p.f_d[i]) + p.ki*s.w[i] + p.kp*(-x[i] + xd[i])'
-LAW_HASH = '75df5e039a6d916fcc2a644d6385996b3b5058cdfea79fc11d1fd3ddceed2182'
+C_INTEGRAL = 'p->T*(-fm[i] + p->f_d[i]) + s->w[i]'
+PYTHON_INTEGRAL = 'p.T*(-fm[i] + p.f_d[i]) + s.w[i]'
+LAW_HASH = '3f20957de47c2265e8b06995e2223c34a36e4f877b5576df4c6df6f9f953c68a'

@@ -13,7 +13,7 @@ API: ``lf_params`` and ``lf_state`` (complete types), ``lf_certified_params()``,
 
 from __future__ import annotations
 
-from lyapforce.export._law import C_LAW, LAW_HASH
+from lyapforce.export._law import C_INTEGRAL, C_LAW, LAW_HASH
 from lyapforce.export.controller import INTEGRAL_CODES, ControllerExport, ascii_text, header_lines
 
 __all__ = ["FILE_NAME", "c_header"]
@@ -285,7 +285,7 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
         "        s->fm[i] = fm[i];",
         "        s->xd[i] = xd[i];",
         "    }",
-        "    /* (4) the force integral, held with the sample (rectangle rule) */",
+        "    /* (4) the force integral, held with the sample (rectangle rule, from the derivation) */",
         "    if (p->integral == LF_INTEGRAL_IN_CONTACT) {",
         "        double nm = 0.0;",
         "        for (i = 0; i < LF_M; ++i) {",
@@ -293,12 +293,12 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
         "        }",
         "        if (nm > p->contact_threshold) {",
         "            for (i = 0; i < LF_M; ++i) {",
-        "                s->w[i] = s->w[i] + p->T * (p->f_d[i] - fm[i]);",
+        f"                s->w[i] = {C_INTEGRAL};",
         "            }",
         "        }",
         "    } else {",
         "        for (i = 0; i < LF_M; ++i) {",
-        "            s->w[i] = s->w[i] + p->T * (p->f_d[i] - fm[i]);",
+        f"            s->w[i] = {C_INTEGRAL};",
         "        }",
         "        if (p->integral == LF_INTEGRAL_CLAMPED) {",
         "            double w2 = 0.0;",

@@ -26,10 +26,15 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from lyapforce.runtime.io import atomic_write
 
-__all__ = ["LAW_OBJECT", "law_component", "law_texts", "module_source", "write_module", "main"]
+__all__ = ["LAW_OBJECT", "INTEGRAL_OBJECT", "law_component", "law_texts", "module_source", "write_module", "main"]
 
 #: The derivation object exported: u of the law (16) in operational space.
 LAW_OBJECT = "law_16"
+#: The derivation object of the digital integral's update, w + T (f_d - f).
+INTEGRAL_OBJECT = "integral_16"
+#: Names of the integral update's arguments in the generated code.
+_C_INTEGRAL = {"T": "p->T", "w": "s->w[i]", "f_d": "p->f_d[i]", "f": "fm[i]"}
+_PY_INTEGRAL = {"T": "p.T", "w": "s.w[i]", "f_d": "p.f_d[i]", "f": "fm[i]"}
 
 #: Name of each vector argument of the law in the generated code (component ``i``).
 #: ``f`` is the force after the sensor chain, ``w`` the force integral, ``x_d`` the set point
@@ -43,7 +48,9 @@ _PY_SCALARS = {"kp": "p.kp", "kd": "p.kd", "kf": "p.kf", "ki": "p.ki"}
 
 
 def law_component(expr: sp.Matrix, symbols: Any) -> sp.Expr:
-    """Row 0 of the law, after checking that every row is row 0 in its own components.
+    """Row 0 of the law (16), after checking every row is row 0 in its own components.
+
+    :func:`lyapforce.derivation.codegen.law_component` with the law's arguments.
 
     Parameters
     ----------
@@ -55,23 +62,10 @@ def law_component(expr: sp.Matrix, symbols: Any) -> sp.Expr:
     Returns
     -------
     sympy Expr
-
-    Raises
-    ------
-    ValueError
-        If a row couples components (then the law cannot be printed per component).
     """
-    rows = expr.rows
-    scalars = {getattr(symbols, name) for name in _C_SCALARS}
-    for r in range(rows):
-        own = scalars | {getattr(symbols, name)[r] for name in _C_VECTORS}
-        if not expr[r].free_symbols <= own:
-            raise ValueError(f"row {r} of the law couples components: it holds "
-                             f"{sorted(map(str, expr[r].free_symbols - own))}")
-        sub = {getattr(symbols, name)[r]: getattr(symbols, name)[0] for name in _C_VECTORS}
-        if sp.expand(expr[r].xreplace(sub) - expr[0]) != 0:
-            raise ValueError(f"row {r} of the law is not row 0 in its own components")
-    return expr[0]
+    from lyapforce.derivation.codegen import law_component as component
+
+    return component(expr, symbols, tuple(_C_SCALARS), tuple(_C_VECTORS))
 
 
 class _Names:
@@ -95,7 +89,8 @@ class _Py(_Names, PythonCodePrinter):
 
 
 def law_texts(d: Any = None) -> dict[str, str]:
-    """The right-hand side of ``u[i] = ...`` of the law (16), as C99 and as Python.
+    """The right-hand sides of ``u[i] = ...`` of the law (16) and of ``w[i] = ...`` of the
+    digital integral's update, as C99 and as Python.
 
     Parameters
     ----------
@@ -105,25 +100,33 @@ def law_texts(d: Any = None) -> dict[str, str]:
     Returns
     -------
     dict
-        ``{"c": ..., "python": ...}``: expressions in the names of the generated controllers
-        (``p->kp``, ``x[i]``, ``fm[i]`` the filtered force, ``s->w[i]`` the integral, ...).
+        ``{"c": ..., "python": ..., "c_integral": ..., "python_integral": ...}``: expressions in
+        the names of the generated controllers (``p->kp``, ``x[i]``, ``fm[i]`` the filtered
+        force, ``s->w[i]`` the integral, ``p->T`` the sample period, ...).
     """
+    from lyapforce.derivation.codegen import law_component as component
     from lyapforce.derivation.symbolic import _make_symbols, derive
 
     d = derive() if d is None else d
     S = _make_symbols()
     row = law_component(sp.Matrix(d.objects[LAW_OBJECT]), S)
+    integral = component(sp.Matrix(d.objects[INTEGRAL_OBJECT]), S, ("T",), ("w", "f_d", "f"))
 
-    def names(vectors: dict[str, str], scalars: dict[str, str]) -> dict[sp.Symbol, str]:
+    def names(expr: sp.Expr, vectors: dict[str, str], scalars: dict[str, str]) -> dict[sp.Symbol, str]:
         out = {getattr(S, k): v for k, v in scalars.items()}
         out.update({getattr(S, k)[0]: v for k, v in vectors.items()})
-        unknown = row.free_symbols - set(out)
+        unknown = expr.free_symbols - set(out)
         if unknown:
             raise ValueError(f"law (16) holds symbols {sorted(map(str, unknown))} the export does not know")
         return out
 
-    return {"c": _C(names(_C_VECTORS, _C_SCALARS)).doprint(row),
-            "python": _Py(names(_PY_VECTORS, _PY_SCALARS)).doprint(row)}
+    def split(table: dict[str, str]) -> tuple[dict[str, str], dict[str, str]]:
+        return {k: v for k, v in table.items() if k != "T"}, {k: v for k, v in table.items() if k == "T"}
+
+    return {"c": _C(names(row, _C_VECTORS, _C_SCALARS)).doprint(row),
+            "python": _Py(names(row, _PY_VECTORS, _PY_SCALARS)).doprint(row),
+            "c_integral": _C(names(integral, *split(_C_INTEGRAL))).doprint(integral),
+            "python_integral": _Py(names(integral, *split(_PY_INTEGRAL))).doprint(integral)}
 
 
 def module_source(d: Any = None) -> str:
@@ -139,12 +142,16 @@ def module_source(d: Any = None) -> str:
     str
     """
     texts = law_texts(d)
-    digest = hashlib.sha256((texts["c"] + "\n" + texts["python"]).encode("utf-8")).hexdigest()
+    keys = ("c", "python", "c_integral", "python_integral")
+    digest = hashlib.sha256("\n".join(texts[k] for k in keys).encode("utf-8")).hexdigest()
     return "\n".join([
-        '"""The law (16), u_i, printed from the derivation by ``python -m lyapforce.export.lawgen``: do not edit."""',
+        '"""The law (16), u_i, and the digital integral\'s update, w_i, printed from the derivation by',
+        '``python -m lyapforce.export.lawgen``: do not edit."""',
         "",
         f"C_LAW = {texts['c']!r}",
         f"PYTHON_LAW = {texts['python']!r}",
+        f"C_INTEGRAL = {texts['c_integral']!r}",
+        f"PYTHON_INTEGRAL = {texts['python_integral']!r}",
         f"LAW_HASH = {digest!r}",
         "",
     ])

@@ -8,7 +8,7 @@ The module imports only :mod:`math`.
 
 from __future__ import annotations
 
-from lyapforce.export._law import LAW_HASH, PYTHON_LAW
+from lyapforce.export._law import LAW_HASH, PYTHON_INTEGRAL, PYTHON_LAW
 from lyapforce.export.controller import INTEGRAL_CODES, ControllerExport, header_lines
 
 __all__ = ["FILE_NAME", "python_module"]
@@ -112,15 +112,15 @@ def step(p, s, x, xdot, f, g):
     if COMPUTATION_DELAY:  # apply the u of the previous sample (the first sample its own)
         u, s.u_held = (u if s.j == 0 else s.u_held), u
     s.fm, s.xd = fm, xd
-    # (4) the force integral, held with the sample (rectangle rule)
+    # (4) the force integral, held with the sample (rectangle rule, from the derivation)
     if p.integral == INTEGRAL_IN_CONTACT:
         nm = 0.0
         for i in range(M):
             nm += p.n[i] * fm[i]
         if nm > p.contact_threshold:
-            s.w = [s.w[i] + p.T * (p.f_d[i] - fm[i]) for i in range(M)]
+            s.w = [{integral_update} for i in range(M)]
     else:
-        s.w = [s.w[i] + p.T * (p.f_d[i] - fm[i]) for i in range(M)]
+        s.w = [{integral_update} for i in range(M)]
         if p.integral == INTEGRAL_CLAMPED:
             w2 = 0.0
             for i in range(M):
@@ -160,6 +160,6 @@ def python_module(ctrl: ControllerExport) -> str:
         integral=INTEGRAL_CODES[ctrl.integral], integral_limit=ctrl.integral_limit,
         contact_threshold=ctrl.contact_threshold, approach_speed=ctrl.approach_speed,
         A=[list(r) for r in s.A], B=list(s.B), C=list(s.C), steady=list(s.steady), D=s.D,
-        law=PYTHON_LAW,
+        law=PYTHON_LAW, integral_update=PYTHON_INTEGRAL,
     )
     return '"""' + doc + '\n"""\n' + body

@@ -20,6 +20,7 @@ import numpy as np
 from lyapforce.analysis.closedloop import inertia_range
 from lyapforce.analysis.sampled import discretize, filter_state_space, sensor_chain, spectral_radius
 from lyapforce.analysis.stiffness import _normal_plant
+from lyapforce.derivation.results import control_laws
 from lyapforce.errors import SpecError
 from lyapforce.spec import ControllerSpec, Gains, PlantBounds, Problem, to_dict
 from lyapforce.status import EnvelopeStatus
@@ -298,6 +299,7 @@ def _approach_step(
     """Sample ``j`` of :func:`approach_runs` on every active run; False when none is left active."""
     T, f_dn, setpoint_depth, start_offset = task.T, task.f_dn, task.setpoint_depth, task.start_offset
     kp, kd, kf, ki = loop.gains.kp, loop.gains.kd, loop.gains.kf, loop.gains.ki
+    laws = control_laws()  # cached
     analog, nx, contact = loop.analog, loop.nx, st.contact
     t = j * T
     active = ~st.done
@@ -313,16 +315,17 @@ def _approach_step(
         r = X[:, 2:] @ analog[2][0]
     # 2.-3. delay line and digital filter
     m = st.S @ loop.cs_row + loop.ds * r
-    # 4. command from the integral before its update
-    w = -kd * v + kp * (yr - y) + f_dn + kf * (f_dn - m) + ki * st.integ
-    # 5. integral update
-    dI = T * (f_dn - m)
+    # 4. command from the integral before its update: u_i of (16) along n (the point mass has
+    # no gravity term), the derivation's component form on every run at once
+    w = laws.component(kp, kd, kf, ki, y, v, yr, f_dn, m, st.integ, 0.0)
+    # 5. integral update, the derivation's rectangle rule, as the variant says
+    stepped = laws.integral(T, st.integ, f_dn, m)
     if loop.variant == "always":
-        st.integ = st.integ + dI
+        st.integ = stepped
     elif loop.variant == "in_contact":
-        st.integ = st.integ + np.where(m > loop.thr, dI, 0.0)
+        st.integ = np.where(m > loop.thr, stepped, st.integ)
     else:
-        st.integ = np.clip(st.integ + dI, -loop.limit, loop.limit)
+        st.integ = np.clip(stepped, -loop.limit, loop.limit)
     st.S = st.S @ loop.As.T + np.outer(r, loop.bs)
     # 6. computation delay: the command of the previous sample is held (w_0 on the first)
     if loop.late:

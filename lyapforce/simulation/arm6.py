@@ -14,11 +14,11 @@ acts per component with scalar gains,
 
 .. math:: u = -k_D \dot x + k_P (x_d - x) + g(x) + f_d + k_F (f_d - f) + k_I \int_0^t (f_d - f)\,dt,
 
-and is not retyped here: its component form is the derivation's generated joint torque
-(:func:`lyapforce.derivation.results.control_laws`, written for m = 3), evaluated on the two
-triples of components (position, orientation) with ``J = I₃`` and ``g_Q = 0``, which gives
-``u − g`` of each triple; :mod:`lyapforce.export.lawgen` checks on the derivation that every row
-of (16) is row 0 in its own components, which is what makes this exact at m = 6. The joint
+and is not retyped here: it is the derivation's generated component form ``u_i`` of (16)
+(:func:`lyapforce.derivation.results.control_laws`, ``component``), evaluated on all six
+components at once with ``g = 0``, which gives ``u − g``; the generator checks on the derivation
+that every row of (16) is row 0 in its own components
+(:func:`lyapforce.derivation.codegen.law_component`), which is what makes this exact at m = 6. The joint
 torque is ``τ = J_xᵀ (u − g) + g_Q`` (3c)-(3d), and the dynamics are Pinocchio's ABA:
 ``q̈ = aba(q, q̇, τ − J_xᵀ f)``. The set points are ``x_d = (task.position, L·φ_d)`` and ``f_d
 = f_dn n``.
@@ -69,9 +69,8 @@ def law16_operational(gains: Gains, x: Array, xdot: Array, x_d: Array, f_d: Arra
                       w: Array) -> Array:
     """``u − g`` of the law (16) at m = 6, from the derivation's generated component form.
 
-    The generated joint torque of (16) (``J^T (u − g) + g_Q`` for m = 3) is evaluated on each
-    triple of components with ``J = I₃``, ``g_Q = 0``; (16) acts per component (scalar gains),
-    so the two triples are the 6-vector law.
+    ``u_i`` of (16) (scalar gains act per component) on the six components at once, with
+    ``g = 0``.
 
     Parameters
     ----------
@@ -86,13 +85,11 @@ def law16_operational(gains: Gains, x: Array, xdot: Array, x_d: Array, f_d: Arra
     (6,) ndarray
         ``u − g(x)``, N.
     """
-    law = control_laws().paper
-    eye, zero = np.eye(3).tolist(), [0.0, 0.0, 0.0]
-    out = np.empty(6)
-    for s in (slice(0, 3), slice(3, 6)):
-        out[s] = law(gains.kp, gains.kd, gains.kf, gains.ki, x[s].tolist(), xdot[s].tolist(), x_d[s].tolist(),
-                     f_d[s].tolist(), f[s].tolist(), w[s].tolist(), eye, zero)
-    return out
+    law = control_laws().component  # u_i of (16), per component: g = 0 gives u - g
+    out = law(gains.kp, gains.kd, gains.kf, gains.ki, np.asarray(x, dtype=float), np.asarray(xdot, dtype=float),
+              np.asarray(x_d, dtype=float), np.asarray(f_d, dtype=float), np.asarray(f, dtype=float),
+              np.asarray(w, dtype=float), 0.0)
+    return np.asarray(out, dtype=float)
 
 
 def equilibrium6(problem: Problem, k: float) -> tuple[Array, Array]:

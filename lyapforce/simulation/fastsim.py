@@ -616,6 +616,7 @@ def _call(kernel: Any, *args: Any) -> Any:
 # --------------------------------------------------------------------------- law and loops
 _law_16 = _njit_law(_CONTROL_LAWS.paper)
 _law_9 = _njit_law(_CONTROL_LAWS.full)
+_integral = _njit_law(_CONTROL_LAWS.integral)  # w + T (f_d - m), per component (arrays broadcast)
 
 
 @_keyed_on_laws
@@ -849,12 +850,12 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
             break
         # 5. integral update (rectangle rule, held with the sample), as the variant says
         if variant == 0:
-            integral = integral + T * (f_d - fm)
+            integral = _integral(T, integral, f_d, fm)
         elif variant == 1:
             if _dot(nrm, fm) > threshold:
-                integral = integral + T * (f_d - fm)
+                integral = _integral(T, integral, f_d, fm)
         else:  # clamped: anti-windup, ||integral|| <= limit
-            integral = integral + T * (f_d - fm)
+            integral = _integral(T, integral, f_d, fm)
             norm = np.sqrt(_dot(integral, integral))
             if norm > limit:
                 integral = integral * (limit / norm)

@@ -957,6 +957,7 @@ def _run_digital(
     limit = None if cspec is None else cspec.integral_limit
     threshold = 0.0 if cspec is None else cspec.threshold(f_dn)
     ramp = setup.ramp_speed is not None
+    step = control_laws().integral  # w + T (f_d - m), generated from the derivation
     rec = _Record()
     q, qd = setup.q0.copy(), setup.qd0.copy()
     integral = setup.integral0.copy()
@@ -1009,14 +1010,15 @@ def _run_digital(
         rec.add(t, q, qd, x, J, xdot, f, fm, tau, integral, x_d)
         if i == steps:
             break
-        # Digital integral of the force error (rectangle rule, held with the sample).
+        # 5. the digital integral of the force error (rectangle rule, held with the sample; the
+        # update is the derivation's), as the variant says
         if variant == "always":
-            integral = integral + T * (f_d - fm)
+            integral = step(T, integral, f_d, fm)
         elif variant == "in_contact":
             if float(n @ fm) > threshold:
-                integral = integral + T * (f_d - fm)
+                integral = step(T, integral, f_d, fm)
         else:  # clamped: anti-windup, ||integral|| <= limit
-            integral = integral + T * (f_d - fm)
+            integral = step(T, integral, f_d, fm)
             norm = float(np.linalg.norm(integral))
             if norm > limit:
                 integral = integral * (limit / norm)
