@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -20,7 +21,7 @@ from lyapforce.simulation.campaign import (
     summarize,
 )
 from lyapforce.simulation.simulate import SimulationMetrics
-from lyapforce.spec import Gains, default_problem, to_dict
+from lyapforce.spec import ControllerSpec, Gains, default_problem, to_dict
 
 GAINS = Gains(kp=5000.0, kd=500.0, kf=2.0, ki=10.0)  # certified for the UR5 default
 
@@ -109,7 +110,7 @@ def dataclass_replace(obj, **kw):
 def test_one_sample_runs_in_process():
     p = default_problem()
     s = sample_campaign(p, 1, seed=3)[0]
-    r = run_sample(p, GAINS, s, duration=3.0)
+    r = run_sample(p, GAINS, s, duration=5.0)  # the default ramps x_d over 2 s
     assert r.error is None and r.metrics is not None
     assert r.success, r.metrics
     assert r.metrics.distance_to_equilibrium <= tol.FINAL_POSITION_ATOL
@@ -117,7 +118,7 @@ def test_one_sample_runs_in_process():
 
 def test_small_campaign_on_a_local_cluster():
     p = default_problem()
-    res = run_campaign(p, GAINS, runs=8, workers=2, duration=3.0, seed=11, show_progress=False,
+    res = run_campaign(p, GAINS, runs=8, workers=2, duration=5.0, seed=11, show_progress=False,
                        executor="dask")
     assert res.scheduler == "LocalCluster" and res.workers == 2
     assert [r.sample.index for r in res.runs] == list(range(8))
@@ -127,7 +128,7 @@ def test_small_campaign_on_a_local_cluster():
     assert sm.worst_final_force_rel_error <= tol.FINAL_FORCE_RTOL
     json.dumps(to_dict(res), allow_nan=False)
     # Same seed in process: the same plants, the same outcomes.
-    serial = run_campaign(p, GAINS, runs=2, workers=0, duration=3.0, seed=11, show_progress=False)
+    serial = run_campaign(p, GAINS, runs=2, workers=0, duration=5.0, seed=11, show_progress=False)
     assert serial.runs[1].sample == res.runs[1].sample
     assert serial.runs[1].metrics.final_force_error == pytest.approx(res.runs[1].metrics.final_force_error, rel=1e-9)
 
@@ -147,8 +148,9 @@ def test_process_pool_is_the_default_and_gives_the_same_runs():
 
 
 def test_diverging_gains_are_reported_not_raised():
-    bad = Gains(kp=5000.0, kd=1.0, kf=0.0, ki=100.0)
-    res = run_campaign(default_problem(), bad, runs=2, workers=0, duration=3.0, show_progress=False)
+    bad = Gains(kp=5000.0, kd=1.0, kf=0.0, ki=100.0)  # with the integral as printed: it winds up
+    printed = replace(default_problem(), controller=ControllerSpec())
+    res = run_campaign(printed, bad, runs=2, workers=0, duration=3.0, show_progress=False)
     assert res.summary.diverged == 2 and res.summary.success_rate == 0.0
 
 
@@ -181,7 +183,7 @@ def test_hundred_run_campaign_from_the_cli():
 
     from lyapforce.cli import app
 
-    r = CliRunner().invoke(app, ["campaign", "--runs", "100", "--workers", "2", "--duration", "3",
+    r = CliRunner().invoke(app, ["campaign", "--runs", "100", "--workers", "2", "--duration", "5",
                                  "--kp", "5000", "--kd", "500", "--kf", "2", "--ki", "10", "--json", "--quiet"])
     assert r.exit_code == 0, r.output
     d = json.loads(r.stdout)
@@ -196,7 +198,7 @@ def test_campaign_on_a_given_scheduler():
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0",
                       silence_logs=50) as cluster:
         res = run_campaign(default_problem(), GAINS, runs=2, scheduler=cluster.scheduler_address,
-                           duration=3.0, show_progress=False)
+                           duration=5.0, show_progress=False)
     assert res.scheduler == cluster.scheduler_address and res.workers == 1
     assert res.summary.runs == 2 and res.summary.success_rate == 1.0
 

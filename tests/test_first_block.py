@@ -11,17 +11,19 @@ from lyapforce.job import run_job
 from lyapforce.report.wording import MARK_FAIL, MARK_PASS, first_block, first_block_text
 from lyapforce.spec import ControllerSpec, default_problem
 
-#: The practice the tool recommends on the default problem: the integral only in contact and the
-#: set point at 0.02 m/s, half the bounce-free approach speed the envelope finds (0.0405 m/s).
-#: (Not yet the shipped default: see the branch report; the compiled core and the campaign's
-#: settling criteria do not follow it yet.)
+#: The practice the tool recommends, which the built-in default problem demonstrates: the
+#: integral only in contact and the set point at 0.02 m/s, half the bounce-free approach speed
+#: the envelope finds (0.0405 m/s).
 RECOMMENDED = ControllerSpec(integral="in_contact", approach_speed_limit=0.02)
+
+
+def test_the_default_problem_is_the_recommended_practice():
+    assert default_problem().controller == RECOMMENDED
 
 
 @pytest.fixture(scope="module")
 def default_job():
-    return run_job(replace(default_problem(), controller=RECOMMENDED), show_progress=False,
-                   quick=True)
+    return run_job(default_problem(), show_progress=False, quick=True)
 
 
 def test_first_block_of_the_default_problem_when_everything_passes(default_job):
@@ -42,7 +44,7 @@ def test_first_block_of_the_default_problem_when_everything_passes(default_job):
 def test_first_block_when_one_line_fails():
     """The printed integral ("always") winds up in free space: no bounce-free approach, and the
     verdict says so beside CERTIFIED."""
-    p = default_problem()
+    p = replace(default_problem(), controller=ControllerSpec())
     assert p.controller.integral == "always"
     job = run_job(p, show_progress=False, quick=True)
     lines = first_block_text(job)
@@ -53,7 +55,7 @@ def test_first_block_when_one_line_fails():
     assert approach.strip().startswith(MARK_FAIL)
     fb = first_block(job)
     assert not fb["ok"]
-    # the default problem asks for no approach speed or force limit: the failing answer is
+    # the problem asks for no approach speed or force limit: the failing answer is
     # shown and marked, but the job is "met" (exit 0 of tune --report)
     assert fb["met"] and not next(ln for ln in fb["lines"] if ln["question"] == "bounce-free approach")["required"]
 

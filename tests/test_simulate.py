@@ -24,7 +24,7 @@ from lyapforce.simulation.simulate import (
     simulate,
     tangent_basis,
 )
-from lyapforce.spec import Gains, default_problem, problem_from_dict
+from lyapforce.spec import ControllerSpec, Gains, default_problem, problem_from_dict
 
 #: Certified for the UR5 default (λ_M ≈ 31.6 kg, Φ ≈ 16.7 kg sampled) with margin.
 UR5_GAINS = Gains(kp=5000.0, kd=500.0, kf=2.0, ki=10.0)
@@ -225,7 +225,9 @@ def test_v_check_not_applicable_to_digital_runs(point_rho):
 @pytest.mark.parametrize("scenario", ["contact", "unplanned", "setpoint"])
 def test_ur5_certified_gains_converge(ur5, ur5_rho, scenario):
     p = default_problem()
-    res = simulate(p, UR5_GAINS, scenario=scenario, rho=ur5_rho, robot=ur5, duration=4.0)
+    # the default's set point moves at 0.02 m/s: the 5 cm step of "setpoint" takes 2.5 s
+    duration = 6.5 if scenario == "setpoint" else 4.0
+    res = simulate(p, UR5_GAINS, scenario=scenario, rho=ur5_rho, robot=ur5, duration=duration)
     m = res.metrics
     assert not m.diverged
     assert m.final_force_rel_error <= tol.FINAL_FORCE_RTOL, m
@@ -233,6 +235,8 @@ def test_ur5_certified_gains_converge(ur5, ur5_rho, scenario):
     assert m.final_tangential_error <= 1e-6
     assert m.in_contact_at_end
     assert m.settling_time is not None and m.settling_time < 4.0
+    if scenario == "setpoint":  # settling is counted from the end of the ramp
+        assert m.settling_time < 0.7
     if scenario == "unplanned":
         # Starts in free space, start_offset off the plane.
         delta0 = p.environment.n @ (res.x[0] - p.environment.x0)
@@ -240,9 +244,26 @@ def test_ur5_certified_gains_converge(ur5, ur5_rho, scenario):
 
 
 def test_ur5_continuous_time_v_nonincreasing(ur5, ur5_rho):
+    """The theorem's setting: the law (16) as printed, x_d constant."""
     res = simulate(default_problem(), UR5_GAINS, scenario="contact", rho=ur5_rho, robot=ur5,
-                   sample_period=0.0, duration=1.0)
+                   sample_period=0.0, duration=1.0, controller_spec=ControllerSpec())
     assert res.metrics.v_nonincreasing is True
+
+
+def test_v_is_judged_from_the_end_of_the_set_point_ramp(ur5, ur5_rho):
+    """With the default's 0.02 m/s ramp x∞ moves with x_d until the ramp ends; from then on the
+    theorem's loop runs and V never grows (on both sides of the ramp's end)."""
+    p = default_problem()
+    assert p.controller.approach_speed_limit == 0.02
+    res = simulate(p, UR5_GAINS, scenario="contact", rho=ur5_rho, robot=ur5, sample_period=0.0,
+                   duration=2.5)
+    still = res.x_d[-1]
+    moving = np.linalg.norm(res.x_d - still, axis=1) > 0.0
+    end = res.t[np.flatnonzero(moving)[-1] + 1]  # the first sample with x_d at rest
+    assert 0.5 < end < 2.0
+    assert res.metrics.v_nonincreasing is True
+    V = res.V
+    assert np.max(np.diff(V[res.t >= end])) <= tol.V_INCREASE_RTOL * np.max(np.abs(V[res.t >= end]))
 
 
 def test_rk4_and_semi_implicit_agree(ur5):
@@ -258,8 +279,9 @@ def test_rk4_and_semi_implicit_agree(ur5):
 
 def test_divergence_is_detected_and_stops_the_run(ur5):
     """k_D = 1 N s/m with k_I = 100/s is far outside the certified region (42)."""
-    bad = Gains(kp=5000.0, kd=1.0, kf=0.0, ki=100.0)
-    res = simulate(default_problem(), bad, scenario="contact", robot=ur5, rho=1.0)
+    bad = Gains(kp=5000.0, kd=1.0, kf=0.0, ki=100.0)  # with the integral as printed: it winds up
+    res = simulate(default_problem(), bad, scenario="contact", robot=ur5, rho=1.0,
+                   controller_spec=ControllerSpec())
     m = res.metrics
     assert m.diverged and not m.converged
     assert m.divergence_reason

@@ -181,7 +181,8 @@ class SimulationMetrics:
     force_overshoot : float
         ``max(0, max_t n^T f - f_dn)`` after the last set-point change, N.
     settling_time : float or None
-        Time after the last set-point change from which the normal force stays within
+        Time after the last set-point change (or the end of a set-point ramp) from which the
+        normal force stays within
         ``max(SETTLING_FORCE_RTOL * f_dn, SETTLING_FORCE_ATOL)`` of ``f_dn``, s; None if
         it never settles within the run.
     contact_losses : int
@@ -192,8 +193,8 @@ class SimulationMetrics:
         Whether the run ends pressing on the plane.
     v_nonincreasing : bool or None
         Whether V(t) never grew by more than ``V_INCREASE_RTOL * max|V|`` between
-        consecutive samples after the last set-point change (a set-point change moves
-        x_inf, so V jumps). Only evaluated where the proof applies: continuous-time run,
+        consecutive samples after the last set-point change, or after the end of a set-point
+        ramp (a set-point change moves x_inf, so V jumps; a ramp moves it all along). Only evaluated where the proof applies: continuous-time run,
         the paper's controller, a certificate ρ, and contact throughout (penetration >=
         ``-CONTACT_DEPTH_ATOL`` at every sample). None otherwise.
     v_max_increase : float or None
@@ -406,6 +407,14 @@ class _Setup:
     t_switch: float
     ramp_from: Array | None = None
     ramp_speed: float | None = None
+
+    @property
+    def still_from(self) -> float:
+        """When x_d stops moving, s: ``t_switch`` for a step, the end of the ramp otherwise
+        (settling and V(t) are judged from then on: before it x∞ moves with x_d)."""
+        if self.ramp_speed is None or self.ramp_from is None:
+            return self.t_switch
+        return self.t_switch + float(np.linalg.norm(self.x_d1 - self.ramp_from)) / self.ramp_speed
 
     def setpoint(self, t: float) -> Array:
         """x_d at time t: stepped at ``t_switch``, or moved there at ``ramp_speed`` m/s."""
@@ -659,7 +668,7 @@ def simulate(
     return _assemble(
         robot, problem, rec, gains=gains, rho=rho, controller=controller, scenario=scenario,
         n=ctx.n, x0=ctx.x0, k=ctx.k, f_dn=ctx.f_dn, x_inf=ctx.x_inf, f_inf=ctx.f_inf, T=plan.T, h=plan.h,
-        integrator=integrator, wall=wall, t_event=ctx.setup.t_switch, compute_lyapunov=compute_lyapunov,
+        integrator=integrator, wall=wall, t_event=ctx.setup.still_from, compute_lyapunov=compute_lyapunov,
         engine=engine,
     )
 
