@@ -335,6 +335,8 @@ def rows() -> list[Row]:
               f"project vs itself); converged={res_si.metrics.converged}"),
     ))
 
+    out += _rows_6dof()
+
     # Continuous time: ours (fixed-step RK4, h = 1 ms) against solve_ivp on the same loop.
     wall_c, res_c = _best(lambda: simulate(
         problem, GAINS, scenario="contact", robot=robot, duration=DURATION, sample_period=0.0,
@@ -372,6 +374,54 @@ def rows() -> list[Row]:
         note="LocalCluster already up",
     ))
     return out
+
+
+def _rows_6dof() -> list[Row]:
+    """The whole 6-joint UR5 (examples/ur5_6dof.toml) in contact, 5 s continuous RK4 at 1 ms:
+    the compiled core (:mod:`lyapforce.simulation.fastsim6`) against the Python loop of
+    :mod:`lyapforce.simulation.arm6` (the project against itself, labelled so), whose kept
+    trajectories must agree to 1e-9."""
+    from pathlib import Path
+
+    from lyapforce.plant.operational import load_arm6
+    from lyapforce.simulation.arm6 import simulate_arm6
+    from lyapforce.spec import load_problem
+
+    problem = load_problem(Path(__file__).resolve().parents[1] / "examples" / "ur5_6dof.toml")
+    arm = load_arm6(problem.robot, problem.pose_box().coordinates)
+    gains = Gains(5000.0, 500.0, 0.0, 4.0)
+
+    from lyapforce.plant.bounds import simulation_branch
+
+    branch = simulation_branch(problem, arm)  # once: the runs time the loop, not the set-up
+
+    def run(engine: str, duration: float = DURATION):
+        return simulate_arm6(problem, gains, arm=arm, branch=branch, duration=duration, engine=engine,
+                             record_every=10)
+
+    run("compiled", 0.01)  # compile or load the kernel before timing
+    runs = [run("compiled") for _ in range(5)]
+    res_c = min(runs, key=lambda r: r.summary.wall_time)
+    wall_c = res_c.summary.wall_time
+    _best(lambda: run("compiled"), repeat=1)
+    cpu_c = _LAST_CPU[0]  # the whole call, set-up included
+    rtf = DURATION / wall_c
+    res_py = run("python", 1.0)
+    wall_py = res_py.summary.wall_time
+    short_c = run("compiled", 1.0)
+    err = max(float(np.max(np.abs(getattr(res_py, k) - getattr(short_c, k))))
+              / max(float(np.max(np.abs(getattr(res_py, k)))), 1e-300) for k in ("q", "x", "f"))
+    rtf_py = 1.0 / wall_py
+    return [
+        Row("simulate 6-joint UR5 contact 5 s, x = (p, L phi), continuous RK4 h=1 ms, compiled core", rtf,
+            "x real time", target=">= 50x", met=rtf >= 50.0,
+            note=(f"the loop's wall {wall_c * 1e3:.0f} ms (best of 5; the whole call with IK and set-up "
+                  f"{cpu_c * 1e3:.0f} ms CPU); |x_end - x_inf| = {res_c.summary.distance_to_equilibrium:.1e} m")),
+        Row("  peer: the Python loop of arm6 around Pinocchio (project vs itself)", rtf_py, "x real time",
+            target=f"trajectories within {TRAJ_RTOL:g}", met=err <= TRAJ_RTOL, ratio=rtf / rtf_py, self_peer=True,
+            note=(f"1 s of the same run (loop {wall_py * 1e3:.0f} ms); ratio = real-time factors compiled / Python; "
+                  f"max |python - compiled| / max|python| over q, x, f = {err:.1e}")),
+    ]
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -31,7 +31,8 @@ and ``f∞ = f_d``.
 Integration: classic RK4 on ``(q, q̇, w)`` with ``w = ∫(f_d − f)``, at a fixed step (default
 1 ms) in continuous time; with a sample period T > 0 the joint torque of the law is held
 over each period (zero-order hold, no sensor model) and the plant is integrated with
-``substeps`` RK4 steps per period. A Python loop: no compiled core for 6 joints yet.
+``substeps`` RK4 steps per period. The same loop is compiled by
+:mod:`lyapforce.simulation.fastsim6` (``engine``); this Python loop is its reference.
 """
 
 from __future__ import annotations
@@ -160,6 +161,8 @@ class Arm6Summary:
         Simulated / wall time.
     coordinates : dict
         The convention, L, R₀ and the rotational stiffness k_P·L² (N·m/rad).
+    engine : str
+        ``"compiled"`` (:mod:`lyapforce.simulation.fastsim6`) or ``"python"``: which loop ran.
     """
 
     robot: str
@@ -187,6 +190,7 @@ class Arm6Summary:
     wall_time: float
     real_time_factor: float
     coordinates: dict[str, Any] = field(default_factory=dict)
+    engine: str = "python"
 
 
 @dataclass(frozen=True, eq=False)
@@ -228,6 +232,11 @@ class Arm6RunOptions:
         rad.
     record_every : int
         Keep every this many steps in the trajectories.
+    engine : {"auto", "compiled", "python"}
+        ``compiled``: the numba loop of :mod:`lyapforce.simulation.fastsim6` (compiled on first
+        use, then cached on disk); ``python``: the reference loop here; ``auto``: compiled when
+        its kernel is already compiled or cached, or when the run is long enough to repay the
+        compile (:data:`lyapforce.simulation.fastsim.COMPILE_WORTH_SAMPLES` steps).
     """
 
     duration: float | None = None
@@ -238,6 +247,7 @@ class Arm6RunOptions:
     tangential_offset: float = DEFAULT_TANGENTIAL_OFFSET
     orientation_offset: tuple[float, float, float] = DEFAULT_ORIENTATION_OFFSET
     record_every: int = 10
+    engine: str = "auto"
 
 
 def simulate_arm6(
@@ -294,6 +304,10 @@ def simulate_arm6(
         raise SpecError("sample_period", f"must be >= 0 s, got {sample_period!r}.")
     if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
         raise SpecError("substeps", f"must be an integer >= 1, got {substeps!r}.")
+    if _opts.engine not in ("auto", "compiled", "python"):
+        raise SpecError("engine", f"unknown engine {_opts.engine!r}; choose one of auto, compiled, python.")
+    if isinstance(record_every, bool) or not isinstance(record_every, int) or record_every < 1:
+        raise SpecError("record_every", f"must be an integer >= 1, got {record_every!r}.")
     box = problem.pose_box()
     if arm is None:
         assert problem.robot is not None
@@ -371,6 +385,27 @@ def simulate_arm6(
     digital = sample_period > 0.0
     h = sample_period / substeps if digital else step
     n_steps = max(1, int(round(T_end / h)))
+    engine = _engine6(_opts.engine, arm, n_steps)
+    c = {
+        "convention": "x = (p, L·φ), R = exp([φ]×) R₀",
+        "length_scale": L,
+        "reference_orientation": [float(v) for v in box.coordinates.reference_orientation],
+        "rotational_stiffness": gains.kp * L * L,
+        "rotational_stiffness_unit": "N·m/rad",
+    }
+    common = dict(robot=arm.name, branch=str(branch), scenario="contact", controller="paper", integrator="rk4",
+                  stiffness=k, sample_period=float(sample_period), step=h, x_inf=x_inf.tolist(),
+                  f_inf=f_inf.tolist(), phi_d=phi_d.tolist(), coordinates=c, engine=engine)
+    if engine == "compiled":
+        from lyapforce.simulation import fastsim6
+
+        t0 = time.perf_counter()
+        r6 = fastsim6.run6(fastsim6.arm6_model(arm), fastsim6.Run6(
+            q0=q, x_d=x_d, f_d=f_d, n=n_p, x0=x0p, k=k, R0=arm.R0, L=L, gains=gains, h=h, steps=n_steps,
+            substeps=substeps, digital=digital, record_every=record_every))
+        wall = time.perf_counter() - t0
+        return _result(common, r6.t, r6.q, r6.x, r6.f, wall=wall, x_inf=x_inf, f_d=f_d, phi_d=phi_d, L=L,
+                       max_pen=r6.max_penetration, losses=r6.contact_losses, diverged=r6.diverged)
     qd, w = np.zeros(6), np.zeros(6)
     ts, qs, xs, fs = [0.0], [q.copy()], [arm.coords(q)], [contact(arm.coords(q))[0]]
     max_pen, losses, in_contact, diverged = 0.0, 0, False, False
@@ -397,27 +432,41 @@ def simulate_arm6(
             xs.append(x)
             fs.append(f)
     wall = time.perf_counter() - t0
-    x_final = xs[-1]
-    f_final = fs[-1]
+    return _result(common, np.array(ts), np.array(qs), np.array(xs), np.array(fs), wall=wall, x_inf=x_inf,
+                   f_d=f_d, phi_d=phi_d, L=L, max_pen=max_pen, losses=losses, diverged=diverged)
+
+
+def _engine6(engine: str, arm: Arm6, steps: int) -> str:
+    """The loop a 6-DOF run uses (see :class:`Arm6RunOptions`)."""
+    from lyapforce.simulation import fastsim as _fs
+    from lyapforce.simulation import fastsim6
+
+    if engine == "python":
+        return engine
+    reason = fastsim6.unsupported_reason6(arm)
+    if reason is not None:
+        if engine == "compiled":
+            raise SpecError("engine", f"{reason}; use engine = 'python' (or 'auto').")
+        return "python"
+    if engine == "compiled" or fastsim6.is_ready6() or steps >= _fs.COMPILE_WORTH_SAMPLES:
+        return "compiled"
+    return "python"
+
+
+def _result(common: dict[str, Any], t: Array, q: Array, x: Array, f: Array, *, wall: float, x_inf: Array,
+            f_d: Array, phi_d: Array, L: float, max_pen: float, losses: int, diverged: bool) -> Arm6Result:
+    """The run's :class:`Arm6Result` from its kept samples (both loops)."""
+    x_final, f_final = x[-1], f[-1]
     phi_final = x_final[3:] / L
-    c = {
-        "convention": "x = (p, L·φ), R = exp([φ]×) R₀",
-        "length_scale": L,
-        "reference_orientation": [float(v) for v in box.coordinates.reference_orientation],
-        "rotational_stiffness": gains.kp * L * L,
-        "rotational_stiffness_unit": "N·m/rad",
-    }
-    simulated = ts[-1]
+    simulated = float(t[-1])
     summary = Arm6Summary(
-        robot=arm.name, branch=str(branch), scenario="contact", controller="paper", integrator="rk4",
-        stiffness=k, sample_period=float(sample_period), step=h, duration=simulated,
-        x_inf=x_inf.tolist(), f_inf=f_inf.tolist(), x_final=x_final.tolist(), f_final=f_final.tolist(),
-        phi_d=phi_d.tolist(), phi_final=phi_final.tolist(),
+        **common, duration=simulated, x_final=x_final.tolist(), f_final=f_final.tolist(),
+        phi_final=phi_final.tolist(),
         distance_to_equilibrium=float(np.linalg.norm(x_final - x_inf)),
         position_error=float(np.linalg.norm(x_final[:3] - x_inf[:3])),
         orientation_error=float(np.linalg.norm(phi_final - phi_d)),
         final_force_error=float(np.linalg.norm(f_final - f_d)),
-        max_penetration=max_pen, contact_losses=losses, diverged=diverged,
-        wall_time=wall, real_time_factor=simulated / wall if wall > 0 else math.inf, coordinates=c,
+        max_penetration=float(max_pen), contact_losses=int(losses), diverged=bool(diverged),
+        wall_time=wall, real_time_factor=simulated / wall if wall > 0 else math.inf,
     )
-    return Arm6Result(summary=summary, t=np.array(ts), q=np.array(qs), x=np.array(xs), f=np.array(fs))
+    return Arm6Result(summary=summary, t=t, q=q, x=x, f=f)

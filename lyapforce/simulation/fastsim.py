@@ -59,6 +59,7 @@ __all__ = [
     "CompiledModel",
     "FastRecord",
     "export_model",
+    "chain_model",
     "unsupported_reason",
     "dynamics",
     "run",
@@ -146,7 +147,8 @@ class CompiledModel:
         centres of mass ``(n, 3)``, m, and rotational inertias about them ``(n, 3, 3)``,
         kg m², in the joint frame; armature ``(n,)``; ``frame (4,)`` = parent joint of the
         operational frame and the frame origin in that joint's frame, m; gravity ``(3,)``,
-        m/s²; point model ``masses (3,)``, ``weights (3, 3)``, ``center (3,)``; model kind.
+        m/s²; point model ``masses (3,)``, ``weights (3, 3)``, ``center (3,)``; model kind;
+        the operational frame's rotation in its parent joint's frame ``(3, 3)``.
     """
 
     kind: int
@@ -207,9 +209,30 @@ def export_model(robot: Any) -> CompiledModel:
                  np.array(robot.center, dtype=float))
         gravity = np.array([0.0, 0.0, robot.gravity_mass * GRAVITY])
         arrays = (np.zeros((n, 3), np.int64), np.zeros((n, n), np.int64), z3, z33, z3,
-                  np.zeros(n), z3, z33, np.zeros(n), np.zeros(4), gravity, *point, _POINT)
+                  np.zeros(n), z3, z33, np.zeros(n), np.zeros(4), gravity, *point, _POINT, np.eye(3))
         return CompiledModel(_POINT, robot.name, arrays)
-    m = robot.model
+    return chain_model(robot.model, robot.frame_id, robot.name)
+
+
+def chain_model(m: Any, frame_id: int, name: str) -> CompiledModel:
+    """The kernels' copy of a Pinocchio chain of revolute and prismatic joints and its frame.
+
+    Shared by :func:`export_model` (3-joint arms) and :mod:`lyapforce.simulation.fastsim6`
+    (6-joint arms, :class:`lyapforce.plant.operational.Arm6`).
+
+    Parameters
+    ----------
+    m : pinocchio.Model
+        Joints of :data:`_JOINTS` only (the caller checks).
+    frame_id : int
+        The operational frame.
+    name : str
+        The model's name.
+
+    Returns
+    -------
+    CompiledModel
+    """
     n = m.njoints - 1
     ints = np.zeros((n, 3), np.int64)
     anc = np.zeros((n, n), np.int64)
@@ -234,13 +257,14 @@ def export_model(robot: Any) -> CompiledModel:
         while k > 0:  # Pinocchio orders joints so that parents come first
             anc[j, k - 1] = 1
             k = int(m.parents[k])
-    fr = m.frames[robot.frame_id]
+    fr = m.frames[frame_id]
     parent = int(fr.parentJoint)
     frame = np.array([parent - 1, *fr.placement.translation], dtype=float)
     gravity = np.array(m.gravity.linear, dtype=float)
     arrays = (ints, anc, axis, rot, trans, mass, com, inertia, armature, frame, gravity,
-              np.ones(3), np.zeros((3, 3)), np.zeros(3), _CHAIN)
-    return CompiledModel(_CHAIN, robot.name, arrays)
+              np.ones(3), np.zeros((3, 3)), np.zeros(3), _CHAIN,
+              np.ascontiguousarray(fr.placement.rotation, dtype=float))
+    return CompiledModel(_CHAIN, name, arrays)
 
 
 # --------------------------------------------------------------------------- small algebra
