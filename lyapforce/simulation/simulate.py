@@ -668,7 +668,8 @@ def simulate(
     return _assemble(
         robot, problem, rec, gains=gains, rho=rho, controller=controller, scenario=scenario,
         n=ctx.n, x0=ctx.x0, k=ctx.k, f_dn=ctx.f_dn, x_inf=ctx.x_inf, f_inf=ctx.f_inf, T=plan.T, h=plan.h,
-        integrator=integrator, wall=wall, t_event=ctx.setup.still_from, compute_lyapunov=compute_lyapunov,
+        integrator=integrator, wall=wall, t_event=ctx.setup.t_switch, t_still=ctx.setup.still_from,
+        compute_lyapunov=compute_lyapunov,
         engine=engine,
     )
 
@@ -1258,8 +1259,10 @@ def _assemble(
     robot: Robot, problem: Problem, rec: RunRecord, *, gains: Gains, rho: float | None,
     controller: str, scenario: str, n: Array, x0: Array, k: float, f_dn: float, x_inf: Array,
     f_inf: Array, T: float, h: float, integrator: str, wall: float, t_event: float,
-    compute_lyapunov: bool, engine: str = "python",
+    compute_lyapunov: bool, engine: str = "python", t_still: float | None = None,
 ) -> SimulationResult:
+    # t_event: the set-point change (the overshoot is measured from it); t_still: when x_d stops
+    # moving (the end of a ramp; settling and V(t) are judged from it)
     reason = _divergence_reason(rec, x_inf)
     if not len(rec.t):
         raise SimulationError(
@@ -1279,9 +1282,11 @@ def _assemble(
     fn = f @ n
     in_contact = delta > 0.0
     after = t >= t_event - 1e-12
+    t_still = t_event if t_still is None else t_still
+    still = t >= t_still - 1e-12
     err = np.abs(fn - f_dn)
     band = max(tol.SETTLING_FORCE_RTOL * f_dn, tol.SETTLING_FORCE_ATOL)
-    outside = np.nonzero(after & (err > band))[0]
+    outside = np.nonzero(still & (err > band))[0]
     if reason is not None:
         settling = None
     elif outside.size == 0:
@@ -1289,19 +1294,19 @@ def _assemble(
     elif outside[-1] == len(t) - 1:
         settling = None
     else:
-        settling = float(t[outside[-1] + 1] - t_event)
+        settling = float(t[outside[-1] + 1] - t_still)
     nn = np.outer(n, n)
     tangential = float(np.linalg.norm((np.eye(3) - nn) @ (x_d[-1] - x[-1])))
     dist = float(np.linalg.norm(x[-1] - x_inf))
     ferr = float(err[-1])
     v_nonincreasing = v_max_increase = None
-    Va = None if V is None else V[after]  # after a set-point change x_inf jumps, so V does
+    Va = None if V is None else V[still]  # after a set-point change x_inf jumps (and moves with a ramp)
     if Va is not None and Va.size > 1:
         scale = max(float(np.max(np.abs(Va))), np.finfo(float).tiny)
         v_max_increase = float(max(np.max(np.diff(Va)), 0.0) / scale)
         proof_applies = (
             T == 0 and controller == "paper" and reason is None
-            and bool(np.all(delta[after] >= -tol.CONTACT_DEPTH_ATOL))
+            and bool(np.all(delta[still] >= -tol.CONTACT_DEPTH_ATOL))
         )
         if proof_applies:
             v_nonincreasing = v_max_increase <= tol.V_INCREASE_RTOL
