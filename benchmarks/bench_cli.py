@@ -16,6 +16,9 @@ the same load; ratio = ours / peer, wall time):
 * ``lyapforce derive --json`` without them: the package copied to a temporary folder without
   ``_derived.py``, so the sympy derivation runs in the process (what every process paid
   before the results were shipped): target <= 2 s.
+* ``lyapforce simulate --json`` on the built-in default problem (caches warm, the compiled
+  kernels in numba's cache): the whole command, target <= 1 s (issue 23); the note gives the
+  run's own reported ``wall_time`` (the loop, kernel loading excluded).
 
 Each command's exit code is checked; a failing command raises instead of giving a row.
 """
@@ -69,6 +72,7 @@ def rows() -> list[Row]:
         "check --k-min --k-max": (["-m", "lyapforce", *CHECK_ARGS], 0.6, 30.0),
         "derive --json, shipped results": (["-m", "lyapforce", "derive", "--json"], 0.5, None),
         "derive --json, no shipped results": (["-m", "lyapforce", "derive", "--json"], 2.0, None),
+        "simulate --json, default problem": (["-m", "lyapforce", "simulate", "--json", "-q"], 1.0, None),
     }
     with tempfile.TemporaryDirectory(prefix="lyapforce-bench-") as tmp:
         bare = _package_without_shipped_results(Path(tmp))
@@ -90,9 +94,18 @@ def rows() -> list[Row]:
         ratio = t / p
         met = t <= target_s and (target_ratio is None or ratio <= target_ratio)
         target = f"<= {target_s:g} s" + ("" if target_ratio is None else f", <= {target_ratio:g}x peer")
+        extra = ""
+        if name.startswith("simulate"):
+            import json
+
+            env = {**os.environ, "PYTHONPATH": str(ROOT)}
+            proc = subprocess.run([sys.executable, *cases[name][0]], cwd=ROOT, env=env, capture_output=True,
+                                  text=True, check=True)
+            doc = json.loads(proc.stdout)
+            extra = f"; the run's reported wall_time {doc['wall_time'] * 1e3:.0f} ms ({doc['engine']})"
         out.append(Row(f"cold `lyapforce {name}`", t, "s", target, met, ratio,
                        note=f"median of {REPEAT}; CPU {cpu:.2f} s; peer `python -c pass` {p * 1e3:.0f} ms "
-                            f"(CPU {p_cpu * 1e3:.0f} ms, same loop); ratio = ours/peer (wall)"))
+                            f"(CPU {p_cpu * 1e3:.0f} ms, same loop); ratio = ours/peer (wall){extra}"))
     return out
 
 

@@ -64,6 +64,7 @@ __all__ = [
     "dynamics",
     "run",
     "warm_up",
+    "ensure_loaded",
 ]
 
 #: The laws (16) and (9)+(11), generated from the derivation (plain Python functions).
@@ -1220,6 +1221,19 @@ def prepare(samples: int) -> bool:
         warm_up()
         return True
     return False
+
+
+_LOADED = [False]
+
+
+def ensure_loaded() -> float:
+    """Load the kernels into this process once (compiling them when no cache holds them), so
+    that a run's timing is the loop's; returns the seconds spent (0 after the first call)."""
+    if _LOADED[0] or not HAVE_NUMBA:
+        return 0.0
+    spent = warm_up()
+    _LOADED[0] = True
+    return spent
 
 
 def warm_up() -> float:

@@ -269,7 +269,8 @@ class SimulationSummary:
     integrator : str
         ``"rk4"`` or ``"semi-implicit"``.
     wall_time : float
-        Wall-clock time of the integration loop, s.
+        Wall-clock time of the integration loop, s (loading the compiled kernels from numba's
+        cache, once per process, is not part of it).
     metrics : SimulationMetrics
         Outcomes.
     engine : str
@@ -662,6 +663,10 @@ def simulate(
                      desired_mass=desired_mass)
     law = _make_law(robot, controller, gains, ctx.f_d, ctx.m_d)
     engine = _engine_choice(engine, robot, plan)
+    if engine == "compiled":  # the kernels' load from numba's cache is not the run's time
+        from lyapforce.simulation.fastsim import ensure_loaded
+
+        ensure_loaded()
     t0 = time.perf_counter()
     rec = _run(robot, controller, gains, law, ctx, plan, engine=engine, integrator=integrator)
     wall = time.perf_counter() - t0
