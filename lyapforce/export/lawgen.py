@@ -48,21 +48,8 @@ _PY_SCALARS = {"kp": "p.kp", "kd": "p.kd", "kf": "p.kf", "ki": "p.ki"}
 
 
 def law_component(expr: sp.Matrix, symbols: Any) -> sp.Expr:
-    """Row 0 of the law (16), after checking every row is row 0 in its own components.
-
-    :func:`lyapforce.derivation.codegen.law_component` with the law's arguments.
-
-    Parameters
-    ----------
-    expr : sympy Matrix
-        The law, m x 1.
-    symbols : namespace
-        The derivation's symbols (:func:`lyapforce.derivation.symbolic._make_symbols`).
-
-    Returns
-    -------
-    sympy Expr
-    """
+    """Row 0 of the law (16): :func:`lyapforce.derivation.codegen.law_component` with the law's
+    scalar and vector arguments (ValueError when a row couples components)."""
     from lyapforce.derivation.codegen import law_component as component
 
     return component(expr, symbols, tuple(_C_SCALARS), tuple(_C_VECTORS))

@@ -292,22 +292,7 @@ def simulate_arm6(
         The start pose cannot be reached on the branch.
     """
     _opts = merged_options(Arm6RunOptions, options, settings, owner='simulate_arm6')
-    duration, step, sample_period, substeps = _opts.duration, _opts.step, _opts.sample_period, _opts.substeps
-    stiffness, tangential_offset, orientation_offset, record_every = _opts.stiffness, _opts.tangential_offset, _opts.orientation_offset, _opts.record_every
-    import pinocchio as pin
-
-    if not problem.six_dof:
-        raise SpecError("robot.dof", "the 6-DOF simulation needs a 6-DOF problem ([robot] dof = 6).")
-    if not (math.isfinite(step) and step > 0):
-        raise SpecError("step", f"must be a finite number > 0 s, got {step!r}.")
-    if not (math.isfinite(sample_period) and sample_period >= 0):
-        raise SpecError("sample_period", f"must be >= 0 s, got {sample_period!r}.")
-    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
-        raise SpecError("substeps", f"must be an integer >= 1, got {substeps!r}.")
-    if _opts.engine not in ("auto", "compiled", "python"):
-        raise SpecError("engine", f"unknown engine {_opts.engine!r}; choose one of auto, compiled, python.")
-    if isinstance(record_every, bool) or not isinstance(record_every, int) or record_every < 1:
-        raise SpecError("record_every", f"must be an integer >= 1, got {record_every!r}.")
+    _validated6(problem, _opts)
     box = problem.pose_box()
     if arm is None:
         assert problem.robot is not None
@@ -318,24 +303,84 @@ def simulate_arm6(
         from lyapforce.plant.bounds import simulation_branch
 
         branch = simulation_branch(problem, arm)  # type: ignore[arg-type]
-    env, task = problem.environment, problem.task
-    k = float(env.stiffness if stiffness is None else stiffness)
-    T_end = float(problem.simulation.duration if duration is None else duration)
-    n_p = env.n
-    n6 = np.concatenate([n_p, np.zeros(3)])
-    x0p = env.x0
+    task = _task6(problem, arm, str(branch), _opts)
+    digital = _opts.sample_period > 0.0
+    h = _opts.sample_period / _opts.substeps if digital else _opts.step
+    T_end = float(problem.simulation.duration if _opts.duration is None else _opts.duration)
+    n_steps = max(1, int(round(T_end / h)))
+    engine = _engine6(_opts.engine, arm, n_steps)
     L = arm.L
+    c = {
+        "convention": "x = (p, L·φ), R = exp([φ]×) R₀",
+        "length_scale": L,
+        "reference_orientation": [float(v) for v in box.coordinates.reference_orientation],
+        "rotational_stiffness": gains.kp * L * L,
+        "rotational_stiffness_unit": "N·m/rad",
+    }
+    common = dict(robot=arm.name, branch=str(branch), scenario="contact", controller="paper", integrator="rk4",
+                  stiffness=task.k, sample_period=float(_opts.sample_period), step=h, x_inf=task.x_inf.tolist(),
+                  f_inf=task.f_inf.tolist(), phi_d=task.phi_d.tolist(), coordinates=c, engine=engine)
+    timing = dict(h=h, steps=n_steps, substeps=_opts.substeps, digital=digital, record_every=_opts.record_every)
+    if engine == "compiled":
+        from lyapforce.simulation import fastsim6
+
+        t0 = time.perf_counter()
+        r6 = fastsim6.run6(fastsim6.arm6_model(arm), fastsim6.Run6(
+            q0=task.q0, x_d=task.x_d, f_d=task.f_d, n=task.n_p, x0=task.x0p, k=task.k, R0=arm.R0, L=L,
+            gains=gains, **timing))
+        wall = time.perf_counter() - t0
+        return _result(common, r6.t, r6.q, r6.x, r6.f, wall=wall, task=task, L=L, max_pen=r6.max_penetration,
+                       losses=r6.contact_losses, diverged=r6.diverged)
+    return _python_loop6(arm, gains, task, common, **timing)
+
+
+def _validated6(problem: Problem, o: Arm6RunOptions) -> None:
+    """Refuse a run that is not 6-DOF or whose settings are out of range, before any work."""
+    if not problem.six_dof:
+        raise SpecError("robot.dof", "the 6-DOF simulation needs a 6-DOF problem ([robot] dof = 6).")
+    if not (math.isfinite(o.step) and o.step > 0):
+        raise SpecError("step", f"must be a finite number > 0 s, got {o.step!r}.")
+    if not (math.isfinite(o.sample_period) and o.sample_period >= 0):
+        raise SpecError("sample_period", f"must be >= 0 s, got {o.sample_period!r}.")
+    for name in ("substeps", "record_every"):
+        v = getattr(o, name)
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise SpecError(name, f"must be an integer >= 1, got {v!r}.")
+    if o.engine not in ("auto", "compiled", "python"):
+        raise SpecError("engine", f"unknown engine {o.engine!r}; choose one of auto, compiled, python.")
+
+
+@dataclass(frozen=True, eq=False)
+class _Task6:
+    """A 6-DOF run's start (at rest, joint angles ``q0``), set points, plane and equilibrium."""
+
+    q0: Array
+    x_d: Array
+    f_d: Array
+    n_p: Array
+    x0p: Array
+    k: float
+    x_inf: Array
+    f_inf: Array
+    phi_d: Array
+
+
+def _task6(problem: Problem, arm: Arm6, branch: str, o: Arm6RunOptions) -> _Task6:
+    """The start on the undeformed plane, ``tangential_offset`` off x_d along it and
+    ``orientation_offset`` off φ_d, on ``branch``; the set points and the equilibrium (12)-(13)."""
+    box = problem.pose_box()
+    env, task = problem.environment, problem.task
+    k = float(env.stiffness if o.stiffness is None else o.stiffness)
+    n_p, x0p = env.n, env.x0
     phi_d = np.asarray(task.orientation or (0.0, 0.0, 0.0), dtype=float)
     x_d = np.array(box.x_of(task.position, phi_d))
-    f_d = task.force * n6
+    f_d = task.force * np.concatenate([n_p, np.zeros(3)])
     x_inf, f_inf = equilibrium6(problem, k)
-
-    # start: at rest on the undeformed plane, off x_d along it, orientation off φ_d
     nn = np.outer(n_p, n_p)
     on_plane = nn @ x0p + (np.eye(3) - nn) @ np.asarray(task.position, dtype=float)
     t1 = np.cross(n_p, [1.0, 0.0, 0.0] if abs(n_p[0]) < 0.9 else [0.0, 1.0, 0.0])
     t1 /= np.linalg.norm(t1)
-    x_start = np.array(box.x_of(on_plane + tangential_offset * t1, phi_d + np.asarray(orientation_offset)))
+    x_start = np.array(box.x_of(on_plane + o.tangential_offset * t1, phi_d + np.asarray(o.orientation_offset)))
     try:
         q = np.asarray(arm.ik(x_start, branch=branch), dtype=float)
     except LyapforceError as exc:
@@ -343,7 +388,17 @@ def simulate_arm6(
             f"cannot place the arm at the start of the contact run, x = {x_start.round(4).tolist()}: {exc}. "
             "Move task.position or environment.point inside the workspace."
         ) from None
+    return _Task6(q, x_d, f_d, n_p, x0p, k, x_inf, f_inf, phi_d)
+
+
+def _python_loop6(arm: Arm6, gains: Gains, task: _Task6, common: dict[str, Any], *, h: float, steps: int,
+                  substeps: int, digital: bool, record_every: int) -> Arm6Result:
+    """The reference loop: RK4 on ``(q, q̇, w)`` with Pinocchio's ABA (the module docstring)."""
+    import pinocchio as pin
+
     model, data = arm.model, arm.model.createData()
+    x_d, f_d, n_p, x0p, k = task.x_d, task.f_d, task.n_p, task.x0p, task.k
+    n6 = np.concatenate([n_p, np.zeros(3)])
 
     def contact(x: Array) -> tuple[Array, float]:
         pen = float(n_p @ (x[:3] - x0p))
@@ -358,12 +413,11 @@ def simulate_arm6(
         x = arm.x_of_pose(M.translation, M.rotation)
         return arm.T_inv(x) @ J, x
 
-    def torque(q: Array, qd: Array, w: Array) -> tuple[Array, Array, Array]:
-        # the law's joint torque τ = J_xᵀ (u − g) + g_Q (3c)-(3d), and what it read
+    def torque(q: Array, qd: Array, w: Array) -> Array:
+        # the law's joint torque τ = J_xᵀ (u − g) + g_Q (3c)-(3d)
         Jx, x = kinematics(q)
         f, _ = contact(x)
-        u_ng = law16_operational(gains, x, Jx @ qd, x_d, f_d, f, w)
-        return Jx.T @ u_ng + arm.gravity(q), x, f
+        return Jx.T @ law16_operational(gains, x, Jx @ qd, x_d, f_d, f, w) + arm.gravity(q)
 
     def deriv(q: Array, qd: Array, w: Array, tau: Array | None) -> tuple[Array, Array, Array]:
         Jx, x = kinematics(q)
@@ -373,7 +427,7 @@ def simulate_arm6(
         qdd = np.array(pin.aba(model, data, q, qd, tau - Jx.T @ f))
         return qd, qdd, f_d - f
 
-    def rk4(q: Array, qd: Array, w: Array, h: float, tau: Array | None) -> tuple[Array, Array, Array]:
+    def rk4(q: Array, qd: Array, w: Array, tau: Array | None) -> tuple[Array, Array, Array]:
         k1 = deriv(q, qd, w, tau)
         k2 = deriv(q + 0.5 * h * k1[0], qd + 0.5 * h * k1[1], w + 0.5 * h * k1[2], tau)
         k3 = deriv(q + 0.5 * h * k2[0], qd + 0.5 * h * k2[1], w + 0.5 * h * k2[2], tau)
@@ -382,58 +436,35 @@ def simulate_arm6(
                 qd + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]),
                 w + h / 6 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2]))
 
-    digital = sample_period > 0.0
-    h = sample_period / substeps if digital else step
-    n_steps = max(1, int(round(T_end / h)))
-    engine = _engine6(_opts.engine, arm, n_steps)
-    c = {
-        "convention": "x = (p, L·φ), R = exp([φ]×) R₀",
-        "length_scale": L,
-        "reference_orientation": [float(v) for v in box.coordinates.reference_orientation],
-        "rotational_stiffness": gains.kp * L * L,
-        "rotational_stiffness_unit": "N·m/rad",
-    }
-    common = dict(robot=arm.name, branch=str(branch), scenario="contact", controller="paper", integrator="rk4",
-                  stiffness=k, sample_period=float(sample_period), step=h, x_inf=x_inf.tolist(),
-                  f_inf=f_inf.tolist(), phi_d=phi_d.tolist(), coordinates=c, engine=engine)
-    if engine == "compiled":
-        from lyapforce.simulation import fastsim6
-
-        t0 = time.perf_counter()
-        r6 = fastsim6.run6(fastsim6.arm6_model(arm), fastsim6.Run6(
-            q0=q, x_d=x_d, f_d=f_d, n=n_p, x0=x0p, k=k, R0=arm.R0, L=L, gains=gains, h=h, steps=n_steps,
-            substeps=substeps, digital=digital, record_every=record_every))
-        wall = time.perf_counter() - t0
-        return _result(common, r6.t, r6.q, r6.x, r6.f, wall=wall, x_inf=x_inf, f_d=f_d, phi_d=phi_d, L=L,
-                       max_pen=r6.max_penetration, losses=r6.contact_losses, diverged=r6.diverged)
-    qd, w = np.zeros(6), np.zeros(6)
+    q, qd, w = task.q0.copy(), np.zeros(6), np.zeros(6)
     ts, qs, xs, fs = [0.0], [q.copy()], [arm.coords(q)], [contact(arm.coords(q))[0]]
     max_pen, losses, in_contact, diverged = 0.0, 0, False, False
     tau_held: Array | None = None
     t0 = time.perf_counter()
-    for i in range(n_steps):
+    for i in range(steps):
         if digital and i % substeps == 0:
-            tau_held, _, _ = torque(q, qd, w)
-        q, qd, w = rk4(q, qd, w, h, tau_held if digital else None)
+            tau_held = torque(q, qd, w)
+        q, qd, w = rk4(q, qd, w, tau_held if digital else None)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))) or float(np.max(np.abs(qd))) > _QD_MAX:
             diverged = True
             break
         x = arm.coords(q)
         f, pen = contact(x)
+        # contact, losses and the kept samples (fastsim6._loop6 counts them the same way)
         max_pen = max(max_pen, pen)
         if pen > 0.0:
             in_contact = True
         elif in_contact:
             losses += 1
             in_contact = False
-        if (i + 1) % record_every == 0 or i == n_steps - 1:
+        if (i + 1) % record_every == 0 or i == steps - 1:
             ts.append((i + 1) * h)
             qs.append(q.copy())
             xs.append(x)
             fs.append(f)
     wall = time.perf_counter() - t0
-    return _result(common, np.array(ts), np.array(qs), np.array(xs), np.array(fs), wall=wall, x_inf=x_inf,
-                   f_d=f_d, phi_d=phi_d, L=L, max_pen=max_pen, losses=losses, diverged=diverged)
+    return _result(common, np.array(ts), np.array(qs), np.array(xs), np.array(fs), wall=wall, task=task,
+                   L=arm.L, max_pen=max_pen, losses=losses, diverged=diverged)
 
 
 def _engine6(engine: str, arm: Arm6, steps: int) -> str:
@@ -453,9 +484,10 @@ def _engine6(engine: str, arm: Arm6, steps: int) -> str:
     return "python"
 
 
-def _result(common: dict[str, Any], t: Array, q: Array, x: Array, f: Array, *, wall: float, x_inf: Array,
-            f_d: Array, phi_d: Array, L: float, max_pen: float, losses: int, diverged: bool) -> Arm6Result:
+def _result(common: dict[str, Any], t: Array, q: Array, x: Array, f: Array, *, wall: float, task: _Task6,
+            L: float, max_pen: float, losses: int, diverged: bool) -> Arm6Result:
     """The run's :class:`Arm6Result` from its kept samples (both loops)."""
+    x_inf, f_d, phi_d = task.x_inf, task.f_d, task.phi_d
     x_final, f_final = x[-1], f[-1]
     phi_final = x_final[3:] / L
     simulated = float(t[-1])

@@ -60,6 +60,7 @@ __all__ = [
     "FastRecord",
     "export_model",
     "chain_model",
+    "chain_reason",
     "unsupported_reason",
     "dynamics",
     "run",
@@ -177,7 +178,19 @@ def unsupported_reason(robot: Any) -> str | None:
         return None
     if type(robot) is not PinocchioRobot:
         return f"the compiled core models Pinocchio arms and the point model, not {type(robot).__name__}"
-    m = robot.model
+    return chain_reason(robot.model)
+
+
+def chain_reason(m: Any) -> str | None:
+    """Why the kernels cannot run the Pinocchio chain ``m`` (a joint that is neither revolute nor
+    prismatic), or None.
+
+    Parameters
+    ----------
+    m : pinocchio.Model
+    """
+    if not HAVE_NUMBA:  # pragma: no cover - numba is a core dependency
+        return "numba is not installed"
     for i in range(1, m.njoints):
         short = m.joints[i].shortname()
         if short not in _JOINTS:
@@ -746,16 +759,16 @@ def _analog_hold(mdl, q, qd, Xa, tau, h, substeps, Af, bf, nrm, c0, k, wk):  # n
     na = Af.shape[0]
     for _ in range(substeps):
         a1, f1 = _accel_force(mdl, q, qd, tau, nrm, c0, k, wk)
-        x1 = _filter_rate(Af, bf, Xa, f1, na)
+        x1 = _affine_columns(Af, bf, Xa, f1, na)
         v2 = qd + (0.5 * h) * a1
         a2, f2 = _accel_force(mdl, q + (0.5 * h) * qd, v2, tau, nrm, c0, k, wk)
-        x2 = _filter_rate(Af, bf, Xa + (0.5 * h) * x1, f2, na)
+        x2 = _affine_columns(Af, bf, Xa + (0.5 * h) * x1, f2, na)
         v3 = qd + (0.5 * h) * a2
         a3, f3 = _accel_force(mdl, q + (0.5 * h) * v2, v3, tau, nrm, c0, k, wk)
-        x3 = _filter_rate(Af, bf, Xa + (0.5 * h) * x2, f3, na)
+        x3 = _affine_columns(Af, bf, Xa + (0.5 * h) * x2, f3, na)
         v4 = qd + h * a3
         a4, f4 = _accel_force(mdl, q + h * v3, v4, tau, nrm, c0, k, wk)
-        x4 = _filter_rate(Af, bf, Xa + h * x3, f4, na)
+        x4 = _affine_columns(Af, bf, Xa + h * x3, f4, na)
         q = q + (h / 6.0) * (qd + 2.0 * (v2 + v3) + v4)
         qd = qd + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
         Xa = Xa + (h / 6.0) * (x1 + 2.0 * (x2 + x3) + x4)
@@ -763,8 +776,9 @@ def _analog_hold(mdl, q, qd, Xa, tau, h, substeps, Af, bf, nrm, c0, k, wk):  # n
 
 
 @_njit_inline
-def _filter_rate(Af: Array, bf: Array, X: Array, f: Array, na: int) -> Array:
-    """``A_f X + b_f fᵀ`` (one column per force component)."""
+def _affine_columns(Af: Array, bf: Array, X: Array, f: Array, na: int) -> Array:
+    """``A X + b fᵀ`` (one column per force component): the analog filter's rate and the
+    digital filter's update."""
     out = np.zeros((na, 3))
     for r in range(na):
         for c in range(3):
@@ -856,14 +870,7 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
             if i == 0:  # at rest: the steady state of the first sample
                 for r in range(nf):
                     Xd[r] = xrest[r] * fm
-            Xn = np.zeros((nf, 3))
-            for r in range(nf):
-                for c in range(3):
-                    s = 0.0
-                    for j in range(nf):
-                        s += Pf[r, j] * Xd[j, c]
-                    Xn[r, c] = s + gf[r] * fm[c]
-            Xd = Xn
+            Xd = _affine_columns(Pf, gf, Xd, fm, nf)  # Φ_f X + Γ_f mᵀ
             fm = _row_times(cf, Xd)
         # 4. command from the integral before its update
         tau = _law(law, gains, f_d, md, x, J, xdot, fm, integral, x_d, jdqd, M, b, g)

@@ -36,35 +36,24 @@ QD_MAX = 1.0e3
 
 
 def unsupported_reason6(arm: Any) -> str | None:
-    """Why the compiled 6-joint core cannot run ``arm`` (None when it can): numba missing, or a
-    joint that is neither revolute nor prismatic.
+    """Why the compiled 6-joint core cannot run ``arm`` (None when it can):
+    :func:`lyapforce.simulation.fastsim.chain_reason` of its model.
 
     Parameters
     ----------
     arm : Arm6
         The arm.
     """
-    if not _fs.HAVE_NUMBA:  # pragma: no cover - numba is a core dependency
-        return "numba is not installed"
-    m = arm.model
-    for i in range(1, m.njoints):
-        short = m.joints[i].shortname()
-        if short not in _fs._JOINTS:
-            return f"joint {m.names[i]!r} is a {short}; the compiled core has revolute and prismatic joints"
-    return None
+    return _fs.chain_reason(arm.model)
 
 
 def arm6_model(arm: Any) -> _fs.CompiledModel:
-    """The kernels' copy of a 6-joint arm's chain and tool frame.
+    """The kernels' copy of a 6-joint arm's chain and tool frame (ValueError: a joint the
+    compiled core does not model).
 
     Parameters
     ----------
     arm : Arm6
-
-    Raises
-    ------
-    ValueError
-        For a joint the compiled core does not model.
     """
     reason = unsupported_reason6(arm)
     if reason is not None:
