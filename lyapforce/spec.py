@@ -1528,13 +1528,7 @@ class Problem:
                 f"{[list(b) for b in ws.orientation_box]} rad (φ_d is relative to R₀); widen the box to hold "
                 "φ_d, or change task.orientation.",
             )
-        if self.simulation.sample_period != 0.0:
-            raise SpecError(
-                "simulation.sample_period",
-                f"T = {self.simulation.sample_period:g} s: the sampled-data (digital-loop) check is derived "
-                "for the 3-coordinate model and is not offered for a 6-DOF problem yet; set "
-                "sample_period = 0 (continuous time: the theorem's setting).",
-            )
+        self._check_six_dof_digital()
         for key in ("max_force", "approach_speed"):
             if getattr(self.design, key, None) is not None:
                 raise SpecError(
@@ -1542,6 +1536,38 @@ class Problem:
                     "the approach-envelope requirement is analysed for the 3-coordinate model only and is "
                     "not offered for a 6-DOF problem yet; remove it.",
                 )
+
+
+    def _check_six_dof_digital(self) -> None:
+        """A 6-DOF digital loop: ZOH at T with an ideal sensor and the printed integral only.
+
+        The sampled-data analysis of a 6-DOF problem is the 3-coordinate one with the 6×6
+        bounds (for B aligned with n the loop splits into the same normal and tangential
+        channels; :mod:`lyapforce.analysis.digital_loop`), and it models every sensor and
+        variant; the 6-joint simulation (:mod:`lyapforce.simulation.arm6`) holds the law's
+        torque over T but has no sensor chain, integral variant, ramp or computation delay yet,
+        so a problem asking for them is refused rather than simulated without them.
+        """
+        if self.simulation.sample_period == 0.0:
+            return
+        s = self.sensor
+        if s.cutoff_hz is not None or s.delay_samples or s.noise_std:
+            raise SpecError(
+                "sensor",
+                "a 6-DOF problem simulates its digital loop with an ideal force sensor only (the 6-joint "
+                "simulation has no filter, delay or noise model yet); remove the [sensor] table.",
+            )
+        c = self.controller
+        asked = [k for k, v in (("integral", c.integral != "always"),
+                                ("approach_speed_limit", c.approach_speed_limit is not None),
+                                ("computation_delay", bool(c.computation_delay))) if v]
+        if asked:
+            raise SpecError(
+                f"controller.{asked[0]}",
+                "a 6-DOF problem's digital loop is the law (16) as printed, with the command applied at the "
+                "sample it is computed from (the 6-joint simulation has no integral variant, set-point ramp "
+                f"or computation delay yet); remove controller.{', controller.'.join(asked)}.",
+            )
 
 
 # --------------------------------------------------------------------------- problem files

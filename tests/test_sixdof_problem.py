@@ -106,7 +106,7 @@ def test_six_dof_defaults_are_filled_and_stated() -> None:
     ({"workspace": {"length_scale": -0.1}}, "workspace.length_scale", ">"),
     ({"workspace": {"reference_orientation": [math.pi, 0.0]}}, "workspace.reference_orientation", "three"),
     ({"task": {"orientation": [0.2, 0.0, 0.0]}}, "task.orientation", "outside"),
-    ({"simulation": {"sample_period": 0.001}}, "simulation.sample_period", "sample_period = 0"),
+    ({"simulation": {"sample_period": 0.001}, "sensor": {"cutoff_hz": 100.0}}, "sensor", "ideal force sensor"),
     ({"workspace": {"method": "proven"}}, "workspace.method", "sampled"),
     ({"design": {"max_force": 20.0}}, "design.max_force", "6-DOF"),
 ])

@@ -348,13 +348,14 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], durat
              f"{'it' if len(refused) == 1 else 'them'}.")
     if duration is not None:
         duration = positive_number("--duration", duration, unit="s")
-    T = 0.0 if sample_period is None else sample_period
+    T = prob.simulation.sample_period if sample_period is None else sample_period
     if T < 0 or T != T:
         fail(f"--sample-period: must be >= 0 s, got {sample_period!r}.")
     choice = resolve_gains(prob, flags, show_progress=False if quiet else None)
-    if T > 0 and not quiet:
-        typer.echo(f"note: the gains were chosen and checked in continuous time; this run holds the law's "
-                   f"torque over T = {num(T)} s (zero-order hold, no sensor model).", err=True)
+    if T > 0 and T != prob.simulation.sample_period and not quiet:
+        typer.echo(f"note: the gains were checked at the problem's T = {num(prob.simulation.sample_period)} s; "
+                   f"this run holds the law's torque over T = {num(T)} s (zero-order hold, ideal sensor).",
+                   err=True)
     with stage("simulate: 6-DOF contact run, paper controller", quiet):
         res = simulate_arm6(prob, choice.gains, duration=duration, sample_period=T, substeps=1)
     line = six_dof_line(choice.bounds.result, choice.gains.kp)
