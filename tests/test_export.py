@@ -181,7 +181,8 @@ def test_header_compiles_cpp17(base, tmp_path):
 def test_generator_takes_m_and_the_computation_delay(base, tmp_path):
     ctrl = controller_export(base)
     six = replace(ctrl, m=6, f_d=ctrl.f_d * 2, normal=ctrl.normal * 2, x_target=ctrl.x_target * 2,
-                  computation_delay=1)
+                  computation_delay=1, coordinates={"length_scale": 0.1, "reference_orientation": [0.0, 0.0, 0.0],
+                                                    "R0": [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]})
     (tmp_path / "lyapforce_controller.h").write_text(c_header(six))
     src = tmp_path / "six.c"
     src.write_text('#include "lyapforce_controller.h"\n#if LF_M != 6\n#error LF_M\n#endif\n'

@@ -21,7 +21,6 @@ from lyapforce.cli._common import (
     fail,
     guarded,
     override_flags,
-    refuse_six_dof,
     stage,
 )
 
@@ -98,7 +97,6 @@ def export_command(
         raise SpecError("--out", "give the folder to write the exported files to.")
     check_out_folder(out, overwrite)
     prob = flags.load(problem)
-    refuse_six_dof(prob, "export")
     if prob.gains is not None:
         # as `tune`: the default gains are the design's; a [gains] table is what it replaces
         from dataclasses import replace

@@ -6,7 +6,7 @@ ramp, sensor chain, integral variant) follows :data:`lyapforce.export.controller
 the order of :func:`lyapforce.simulation.simulate._run_digital` (the tests replay whole runs of it).
 
 API: ``lf_params`` and ``lf_state`` (complete types), ``lf_certified_params()``, ``lf_reset()``,
-``lf_step()``, ``LF_M``; ``static inline`` everywhere, no allocation, no global state, only
+``lf_step()``, ``LF_M`` (and ``lf_coordinates()`` for m = 6); ``static inline`` everywhere, no allocation, no global state, only
 ``<math.h>``; numeric literals are Python's ``repr`` of each double (exact round trip), no
 ``M_PI``, no designated initialisers or compound literals.
 """
@@ -45,6 +45,112 @@ def _comment(lines: list[str], width: int = 96) -> list[str]:
             out.append(f" * {w}")
     out.append(" */")
     return out
+
+
+def _coordinates_function() -> list[str]:
+    """``lf_coordinates`` (m = 6): x = (p, L phi), phi = log(R R_0^T), and xdot = (v, L J_l(phi)^-1 omega).
+
+    The rotation vector as :func:`lyapforce.simulation.fastsim6._log3` computes it (atan2 for
+    the angle, the symmetric part near pi) and ``J_l^-1`` as
+    :func:`lyapforce.plant.operational.left_jacobian_inv`; the tests compare all three.
+    """
+    return [
+        "/* m = 6: the coordinates x = (p, L phi), phi = log(R R_0^T) (|phi| < pi), and their rate",
+        " * xdot = (v, L J_l(phi)^-1 omega), from the tool frame's rotation R (row by row), origin p",
+        " * and twist (v, omega) in base axes (LOCAL_WORLD_ALIGNED). */",
+        "static inline void lf_coordinates(const double R[9], const double p[3], const double twist[6],",
+        "                                  double x[6], double xdot[6])",
+        "{",
+        "    const lf_params *c = lf_certified_params();",
+        "    double Rr[9];",
+        "    double v[3];",
+        "    double phi[3];",
+        "    double S[9];",
+        "    double cth;",
+        "    double s2;",
+        "    double th;",
+        "    double q;",
+        "    int i;",
+        "    int j;",
+        "    int l;",
+        "    for (i = 0; i < 3; ++i) {",
+        "        for (j = 0; j < 3; ++j) {",
+        "            double acc = 0.0;",
+        "            for (l = 0; l < 3; ++l) {",
+        "                acc += R[3 * i + l] * c->R0[3 * j + l];",
+        "            }",
+        "            Rr[3 * i + j] = acc;",
+        "        }",
+        "    }",
+        "    cth = 0.5 * (Rr[0] + Rr[4] + Rr[8] - 1.0);",
+        "    v[0] = Rr[7] - Rr[5];",
+        "    v[1] = Rr[2] - Rr[6];",
+        "    v[2] = Rr[3] - Rr[1];",
+        "    s2 = 0.5 * sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);",
+        "    th = atan2(s2, cth);",
+        "    if (th < 1e-4) {",
+        "        q = 0.5 + th * th / 12.0;",
+        "        for (i = 0; i < 3; ++i) {",
+        "            phi[i] = q * v[i];",
+        "        }",
+        "    } else if (3.141592653589793 - th > 0.1) {",
+        "        q = th / (2.0 * s2);",
+        "        for (i = 0; i < 3; ++i) {",
+        "            phi[i] = q * v[i];",
+        "        }",
+        "    } else { /* near pi: the axis from R + R^T, its sign from the skew part */",
+        "        int k = 0;",
+        "        double d;",
+        "        double dot = 0.0;",
+        "        if (cth > 1.0) {",
+        "            cth = 1.0;",
+        "        }",
+        "        if (cth < -1.0) {",
+        "            cth = -1.0;",
+        "        }",
+        "        if (Rr[4] > Rr[4 * k]) {",
+        "            k = 1;",
+        "        }",
+        "        if (Rr[8] > Rr[4 * k]) {",
+        "            k = 2;",
+        "        }",
+        "        d = (Rr[4 * k] - cth) / (1.0 - cth);",
+        "        d = sqrt(d > 0.0 ? d : 0.0);",
+        "        for (i = 0; i < 3; ++i) {",
+        "            phi[i] = i == k ? d : (0.5 * (Rr[3 * i + k] + Rr[3 * k + i]) / (1.0 - cth)) / d;",
+        "            dot += phi[i] * v[i];",
+        "        }",
+        "        for (i = 0; i < 3; ++i) {",
+        "            phi[i] = (dot < 0.0 ? -th : th) * phi[i];",
+        "        }",
+        "    }",
+        "    th = sqrt(phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2]);",
+        "    q = th < 1e-6 ? 1.0 / 12.0 + th * th / 720.0",
+        "                  : 1.0 / (th * th) - (1.0 + cos(th)) / (2.0 * th * sin(th));",
+        "    S[0] = 0.0;",
+        "    S[1] = -phi[2];",
+        "    S[2] = phi[1];",
+        "    S[3] = phi[2];",
+        "    S[4] = 0.0;",
+        "    S[5] = -phi[0];",
+        "    S[6] = -phi[1];",
+        "    S[7] = phi[0];",
+        "    S[8] = 0.0;",
+        "    for (i = 0; i < 3; ++i) {",
+        "        double acc = 0.0;",
+        "        x[i] = p[i];",
+        "        x[3 + i] = c->L * phi[i];",
+        "        xdot[i] = twist[i];",
+        "        for (j = 0; j < 3; ++j) { /* J_l^-1 = I - S/2 + q S^2 */",
+        "            double s2ij = S[3 * i] * S[j] + S[3 * i + 1] * S[3 + j] + S[3 * i + 2] * S[6 + j];",
+        "            double jl = (i == j ? 1.0 : 0.0) - 0.5 * S[3 * i + j] + q * s2ij;",
+        "            acc += jl * twist[3 + j];",
+        "        }",
+        "        xdot[3 + i] = c->L * acc;",
+        "    }",
+        "}",
+        "",
+    ]
 
 
 def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
@@ -117,8 +223,14 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
             "    double sensor_C[LF_NS];        /* m_j = C s_j + D r_j */",
             "    double sensor_steady[LF_NS];   /* (I - A)^-1 B: the start at the first sample */",
         ]
+    six = ctrl.m == 6
+    L += ["    double sensor_D;"]
+    if six:
+        L += [
+            "    double R0[9];              /* R_0 of x = (p, L phi), R = exp([phi]x) R_0, row by row */",
+            "    double L;                  /* the length scale L of the orientation coordinates, m */",
+        ]
     L += [
-        "    double sensor_D;",
         "};",
         "",
         "struct lf_state {",
@@ -141,6 +253,9 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
     if ns:
         init += ["{" + ", ".join(_vec(row) for row in s.A) + "}", _vec(s.B), _vec(s.C), _vec(s.steady)]
     init.append(_lit(s.D))
+    if six:
+        assert ctrl.coordinates is not None
+        init += [_vec(tuple(ctrl.coordinates["R0"])), _lit(ctrl.coordinates["length_scale"])]
     L += [
         "/* The exported gains, task and settings (positional initialiser: valid C99 and C++). */",
         "static inline const lf_params *lf_certified_params(void)",
@@ -152,6 +267,7 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
         "    return &params;",
         "}",
         "",
+        *(_coordinates_function() if six else []),
         "/* Start again: w = 0, the ramp starts from the x of the next lf_step, the sensor chain from its sample. */",
         "static inline void lf_reset(lf_state *s)",
         "{",

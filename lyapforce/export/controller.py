@@ -160,6 +160,10 @@ class ControllerExport:
     problem : dict
         :func:`problem_document` of the problem.
     problem_name, problem_sha256, version : str
+    coordinates : dict or None
+        m = 6: ``length_scale`` L (m), ``reference_orientation`` (R₀ as a rotation vector, rad)
+        and ``R0`` (R₀ row by row, 9 floats) of the coordinates x = (p, L·φ),
+        R = exp([φ]×) R₀; None for m = 3.
     """
 
     m: int
@@ -192,6 +196,7 @@ class ControllerExport:
     gain_source: str = "tuned"
     stiffness_range: tuple[float | None, float | None] = (None, None)
     notes: tuple[str, ...] = field(default=())
+    coordinates: dict[str, Any] | None = None
 
     @property
     def gains(self) -> dict[str, float]:
@@ -307,6 +312,11 @@ def _scope_lines(design: Any, T: float) -> tuple[str, ...]:
         branches = [br.name for br in getattr(res, "branches", ())] or [ws.branch]
         lines.append(f"arm {problem.robot.name} over the box {box} m, |e| <= {ws.e_max:.6g} m, "
                      f"IK branch(es) {', '.join(branches)}")
+    coords = getattr(res, "coordinates", None)
+    if coords is not None:
+        from lyapforce.plant.bounds import six_dof_text
+
+        lines.append(six_dof_text(coords, float(design.gains.kp)))
     if env.stiffness_min is not None:
         lines.append(f"environment stiffness k in [{env.stiffness_min:.6g}, {env.stiffness_max:.6g}] N/m "
                      f"(plane normal n = {list(env.normal)}, through {list(env.point)})")
@@ -325,7 +335,8 @@ def _scope_lines(design: Any, T: float) -> tuple[str, ...]:
     return tuple(lines)
 
 
-def controller_export(design: Any, *, forced: bool = False, m: int = 3, digital: bool = True) -> ControllerExport:
+def controller_export(design: Any, *, forced: bool = False, m: int | None = None,
+                      digital: bool = True) -> ControllerExport:
     """The controller of a design, as every exporter writes it.
 
     Parameters
@@ -334,8 +345,9 @@ def controller_export(design: Any, *, forced: bool = False, m: int = 3, digital:
         :func:`lyapforce.gains.workflow.design` of the problem (tuned or given gains).
     forced : bool
         The caller exports gains that are not certified (every file then says so).
-    m : int
-        Operational dimension; only 3 (the paper's translational case) is exported today.
+    m : int, optional
+        Operational dimension: 3 (position) or, for a 6-DOF problem, 6 (x = (p, L·φ)); default
+        the problem's.
     digital : bool
         The export is a digital controller (C, Python): the problem must give T > 0. Parameter
         files accept T = 0 (a continuous-time design).
@@ -347,13 +359,16 @@ def controller_export(design: Any, *, forced: bool = False, m: int = 3, digital:
     Raises
     ------
     SpecError
-        No sample period (the controller is digital), or m other than 3.
+        No sample period (the controller is digital), or an m that is not the problem's.
     """
     from lyapforce import __version__
 
-    if m != 3:
-        raise SpecError("m", "only m = 3 (position) is exported; the 6-DOF law is not derived yet.")
     problem = design.problem
+    own = 6 if problem.six_dof else 3
+    m = own if m is None else int(m)
+    if m != own:
+        raise SpecError("m", f"the problem is {'6-DOF' if own == 6 else 'a 3-coordinate one'}: "
+                        f"its controller has m = {own}, not {m}.")
     T = float(problem.simulation.sample_period)
     if digital and not (T > 0 and math.isfinite(T)):
         raise SpecError(
@@ -363,6 +378,19 @@ def controller_export(design: Any, *, forced: bool = False, m: int = 3, digital:
         )
     env, task, cspec = problem.environment, problem.task, problem.controller
     n = tuple(float(v) for v in env.n)
+    x_target = tuple(float(v) for v in task.position)
+    coordinates = None
+    if m == 6:
+        import pinocchio as pin
+
+        box = problem.pose_box()
+        c = box.coordinates
+        n = n + (0.0, 0.0, 0.0)  # the plane acts on position only: n = (n_p, 0)
+        x_target = tuple(float(v) for v in box.x_of(task.position, task.orientation or (0.0, 0.0, 0.0)))
+        R0 = pin.exp3(np.asarray(c.reference_orientation, dtype=float))
+        coordinates = {"length_scale": float(c.length_scale),
+                       "reference_orientation": [float(v) for v in c.reference_orientation],
+                       "R0": [float(v) for v in np.asarray(R0).ravel()]}
     f_dn = float(task.force)
     certified = bool(design.certified) and design.sample_period is not SamplePeriodStatus.VIOLATED
     verdict = ("CERTIFIED" if design.certified else "NOT certified") + " by the theorem's conditions (41)-(43)"
@@ -371,7 +399,7 @@ def controller_export(design: Any, *, forced: bool = False, m: int = 3, digital:
     return ControllerExport(
         m=m, kp=float(design.gains.kp), kd=float(design.gains.kd), kf=float(design.gains.kf),
         ki=float(design.gains.ki), sample_period=T, f_d=tuple(f_dn * v for v in n), normal=n,
-        x_target=tuple(float(v) for v in task.position), f_dn=f_dn, integral=cspec.integral,
+        x_target=x_target, f_dn=f_dn, integral=cspec.integral,
         integral_limit=float(cspec.integral_limit or 0.0), contact_threshold=float(cspec.threshold(f_dn)),
         approach_speed=float(cspec.approach_speed_limit or 0.0), sensor=_sensor_chain(problem, T),
         computation_delay=int(getattr(cspec, "computation_delay", 0)),
@@ -382,7 +410,7 @@ def controller_export(design: Any, *, forced: bool = False, m: int = 3, digital:
                 "kind": str(design.bounds.kind)},
         problem=problem_document(problem), problem_name=problem.name,
         problem_sha256=problem_hash(problem), version=__version__, gain_source=str(design.source),
-        stiffness_range=(env.stiffness_min, env.stiffness_max),
+        stiffness_range=(env.stiffness_min, env.stiffness_max), coordinates=coordinates,
     )
 
 
@@ -435,6 +463,12 @@ def header_lines(ctrl: ControllerExport) -> list[str]:
         f"Law (16), m = {ctrl.m}: k_P = {ctrl.kp!r} N/m, k_D = {ctrl.kd!r} N s/m, k_F = {ctrl.kf!r}, "
         f"k_I = {ctrl.ki!r} 1/s; f_d = f_dn n with f_dn = {ctrl.f_dn!r} N; T = {ctrl.sample_period!r} s.",
         "Units: SI. x in m, xdot in m/s, f, g and u in N, the integral w in N s, T in s.",
+        *([] if ctrl.coordinates is None else [
+            f"Coordinates (m = 6): x = (p, L phi), R = exp([phi]x) R0, L = {ctrl.coordinates['length_scale']!r} m, "
+            f"R0 = rotation vector {ctrl.coordinates['reference_orientation']!r} rad; xdot = (v, L J_l(phi)^-1 omega) "
+            "for the twist (v, omega) of the tool frame in base axes; lf_coordinates forms both from a pose and a "
+            "twist. The plane acts on position at the tool frame's origin: n = (n_p, 0), no moment. The "
+            "orientation set point is L phi_d; the rotational stiffness is k_P L^2 N m/rad near phi_d."]),
         "Inputs: x, xdot the operational coordinates and velocity; f the raw measured contact "
         "force (the sensor chain runs inside); g = g(x), gravity in operational space (a caller "
         "that compensates gravity in joint space passes g = 0 and adds g_Q itself). Output: u, "

@@ -116,9 +116,20 @@ def parameter_document(ctrl: ControllerExport) -> dict[str, Any]:
         "bounds": dict(ctrl.bounds),
         "scope": list(ctrl.scope),
         "m": ctrl.m,
-        "parameters": {k: {"value": values[k], "unit": u, "description": d} for k, (u, _, d) in PARAMETERS.items()},
+        "parameters": {k: {"value": values[k], "unit": u,
+                           "description": _SIX_DOF_DESCRIPTIONS.get(k, d) if ctrl.m == 6 else d}
+                       for k, (u, _, d) in PARAMETERS.items()},
         "problem": ctrl.problem,
+        **({} if ctrl.coordinates is None else {"coordinates": dict(ctrl.coordinates)}),
     }
+
+
+#: What the vectors of an m = 6 controller hold (x = (p, L·φ); the units stay those of PARAMETERS).
+_SIX_DOF_DESCRIPTIONS = {
+    "f_d": "force set point f_d = f_dn (n_p, 0), the force the arm exerts at the tool frame's origin (no moment)",
+    "normal": "n = (n_p, 0): the plane's unit normal n_p (into the environment), no orientation part",
+    "x_target": "set point x_d = (p_d, L phi_d) of the coordinates x = (p, L phi), m",
+}
 
 
 def json_text(ctrl: ControllerExport) -> str:
@@ -210,6 +221,18 @@ def parameter_schema() -> dict[str, Any]:
             "parameters": {"type": "object", "properties": params, "required": list(PARAMETERS),
                            "additionalProperties": False},
             "problem": {"type": "object", "description": "the problem file as data (lyapforce/data/problem.schema.json)"},
+            "coordinates": {
+                "type": "object", "additionalProperties": False,
+                "description": "m = 6 only: the coordinates x = (p, L phi), R = exp([phi]x) R0",
+                "required": ["length_scale", "reference_orientation", "R0"],
+                "properties": {
+                    "length_scale": {"type": "number", "exclusiveMinimum": 0, "description": "L, m"},
+                    "reference_orientation": {"type": "array", "items": {"type": "number"}, "minItems": 3,
+                                              "maxItems": 3, "description": "R0 as a rotation vector, rad"},
+                    "R0": {"type": "array", "items": {"type": "number"}, "minItems": 9, "maxItems": 9,
+                           "description": "R0 row by row"},
+                },
+            },
         },
     }
 

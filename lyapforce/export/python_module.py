@@ -149,7 +149,8 @@ def python_module(ctrl: ControllerExport) -> str:
             "exactly as lyapforce analysed it (the reference of the C header).", "",
             *header_lines(ctrl), "",
             "API: certified_params(), State() (reset on creation), reset(state), "
-            "step(params, state, x, xdot, f, g) -> u, once per sample period T. Only `math`.",
+            "step(params, state, x, xdot, f, g) -> u, once per sample period T"
+            + ("; coordinates(R, p, twist) -> (x, xdot) for m = 6" if ctrl.m == 6 else "") + ". Only `math`.",
             f"Law text sha256 {LAW_HASH} (printed from the derivation by sympy's Python printer)."]
     doc = "\n".join(head).replace("\\", "\\\\").replace('"""', "'''")
     body = _BODY.format(
@@ -162,4 +163,46 @@ def python_module(ctrl: ControllerExport) -> str:
         A=[list(r) for r in s.A], B=list(s.B), C=list(s.C), steady=list(s.steady), D=s.D,
         law=PYTHON_LAW, integral_update=PYTHON_INTEGRAL,
     )
+    if ctrl.m == 6:
+        assert ctrl.coordinates is not None
+        body += (f"\nR0 = {list(ctrl.coordinates['R0'])!r}  # R_0 row by row\n"
+                 f"L = {float(ctrl.coordinates['length_scale'])!r}  # m\n" + _COORDINATES)
     return '"""' + doc + '\n"""\n' + body
+
+
+#: ``coordinates`` of an m = 6 module: the C header's ``lf_coordinates`` line for line.
+_COORDINATES = '''
+
+def coordinates(R, p, twist):
+    """m = 6: x = (p, L phi), phi = log(R R0^T), and xdot = (v, L J_l(phi)^-1 omega) from the tool
+    frame's rotation R (row by row, 9 numbers), origin p and twist (v, omega) in base axes."""
+    Rr = [sum(R[3 * i + l] * R0[3 * j + l] for l in range(3)) for i in range(3) for j in range(3)]
+    cth = 0.5 * (Rr[0] + Rr[4] + Rr[8] - 1.0)
+    v = [Rr[7] - Rr[5], Rr[2] - Rr[6], Rr[3] - Rr[1]]
+    s2 = 0.5 * math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    th = math.atan2(s2, cth)
+    if th < 1e-4:
+        phi = [(0.5 + th * th / 12.0) * vi for vi in v]
+    elif math.pi - th > 0.1:
+        phi = [th / (2.0 * s2) * vi for vi in v]
+    else:  # near pi: the axis from R + R^T, its sign from the skew part
+        cth = min(1.0, max(-1.0, cth))
+        k = max(range(3), key=lambda i: (Rr[4 * i], -i))
+        d = math.sqrt(max((Rr[4 * k] - cth) / (1.0 - cth), 0.0))
+        a = [d if i == k else (0.5 * (Rr[3 * i + k] + Rr[3 * k + i]) / (1.0 - cth)) / d for i in range(3)]
+        sign = -1.0 if sum(a[i] * v[i] for i in range(3)) < 0.0 else 1.0
+        phi = [sign * th * ai for ai in a]
+    th = math.sqrt(sum(c * c for c in phi))
+    q = 1.0 / 12.0 + th * th / 720.0 if th < 1e-6 else 1.0 / (th * th) - (1.0 + math.cos(th)) / (2.0 * th * math.sin(th))
+    S = [0.0, -phi[2], phi[1], phi[2], 0.0, -phi[0], -phi[1], phi[0], 0.0]
+    x = [p[0], p[1], p[2]] + [L * c for c in phi]
+    xdot = [twist[0], twist[1], twist[2]]
+    for i in range(3):
+        acc = 0.0
+        for j in range(3):
+            s2ij = S[3 * i] * S[j] + S[3 * i + 1] * S[3 + j] + S[3 * i + 2] * S[6 + j]
+            acc += ((1.0 if i == j else 0.0) - 0.5 * S[3 * i + j] + q * s2ij) * twist[3 + j]
+        xdot.append(L * acc)
+    return x, xdot
+'''
+

@@ -66,6 +66,16 @@ def _provenance(ctrl: ControllerExport) -> list[str]:
     return lines
 
 
+def _translational_only(ctrl: ControllerExport) -> None:
+    """Refuse a 6-DOF controller: these mappings are worked out for the translational law only."""
+    if ctrl.m != 3:
+        raise SpecError(
+            "--format",
+            "the vendor parameter files map the translational law (m = 3) only; for a 6-DOF problem "
+            "export the controller itself (--format c or python) or its parameters (json, yaml).",
+        )
+
+
 def _num(v: float) -> str:
     return repr(float(v))
 
@@ -84,6 +94,7 @@ def franka_impedance(ctrl: ControllerExport) -> str:
     -------
     str
     """
+    _translational_only(ctrl)
     implied = 2.0 * math.sqrt(ctrl.kp)
     same = math.isclose(implied, ctrl.kd, rel_tol=1e-9)
     lines = [
@@ -127,6 +138,7 @@ def ros2_admittance(ctrl: ControllerExport) -> str:
     -------
     str
     """
+    _translational_only(ctrl)
     mass = float(ctrl.bounds["lambda_max"])
     zeta = ctrl.kd / (2.0 * math.sqrt(mass * ctrl.kp))
     alpha, filter_line = ros2_filter_coefficient(ctrl)
@@ -218,6 +230,7 @@ def fzi_compliance(ctrl: ControllerExport) -> str:
     -------
     str
     """
+    _translational_only(ctrl)
     lines = [
         "FZI cartesian_controllers, CartesianComplianceController: stiffness (w.r.t. compliance_ref_link).",
         "", *_provenance(ctrl), "",

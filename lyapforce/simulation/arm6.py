@@ -29,9 +29,11 @@ The equilibrium (12)-(13) in 6-D (proven at m = 6 by :mod:`lyapforce.derivation.
 and ``f∞ = f_d``.
 
 Integration: classic RK4 on ``(q, q̇, w)`` with ``w = ∫(f_d − f)``, at a fixed step (default
-1 ms) in continuous time; with a sample period T > 0 the joint torque of the law is held
-over each period (zero-order hold, no sensor model) and the plant is integrated with
-``substeps`` RK4 steps per period. The same loop is compiled by
+1 ms) in continuous time; with a sample period T > 0 the digital loop of
+:mod:`lyapforce.analysis.digital_loop` with an ideal sensor: the joint torque of the law is held
+over each period (zero-order hold), the integral updated at each sample by the rectangle rule
+``w + T (f_d − f)`` after the command is computed, and the plant integrated with ``substeps``
+RK4 steps per period. The same loop is compiled by
 :mod:`lyapforce.simulation.fastsim6` (``engine``); this Python loop is its reference.
 """
 
@@ -422,10 +424,11 @@ def _python_loop6(arm: Arm6, gains: Gains, task: _Task6, common: dict[str, Any],
     def deriv(q: Array, qd: Array, w: Array, tau: Array | None) -> tuple[Array, Array, Array]:
         Jx, x = kinematics(q)
         f, _ = contact(x)
-        if tau is None:  # continuous time: the law at this state
+        if tau is None:  # continuous time: the law at this state, the integral a state of the ODE
             tau = Jx.T @ law16_operational(gains, x, Jx @ qd, x_d, f_d, f, w) + arm.gravity(q)
-        qdd = np.array(pin.aba(model, data, q, qd, tau - Jx.T @ f))
-        return qd, qdd, f_d - f
+            return qd, np.array(pin.aba(model, data, q, qd, tau - Jx.T @ f)), f_d - f
+        # digital: the torque held, the integral held with the sample (updated at the samples)
+        return qd, np.array(pin.aba(model, data, q, qd, tau - Jx.T @ f)), zero6
 
     def rk4(q: Array, qd: Array, w: Array, tau: Array | None) -> tuple[Array, Array, Array]:
         k1 = deriv(q, qd, w, tau)
@@ -436,6 +439,8 @@ def _python_loop6(arm: Arm6, gains: Gains, task: _Task6, common: dict[str, Any],
                 qd + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]),
                 w + h / 6 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2]))
 
+    step_integral = control_laws().integral  # w + T (f_d - f), the digital loop's (generated)
+    zero6 = np.zeros(6)
     q, qd, w = task.q0.copy(), np.zeros(6), np.zeros(6)
     ts, qs, xs, fs = [0.0], [q.copy()], [arm.coords(q)], [contact(arm.coords(q))[0]]
     max_pen, losses, in_contact, diverged = 0.0, 0, False, False
@@ -443,7 +448,10 @@ def _python_loop6(arm: Arm6, gains: Gains, task: _Task6, common: dict[str, Any],
     t0 = time.perf_counter()
     for i in range(steps):
         if digital and i % substeps == 0:
+            # the command from the integral before its update, then the rectangle rule on the
+            # sample's force (the digital loop of lyapforce.analysis.digital_loop, ideal sensor)
             tau_held = torque(q, qd, w)
+            w = np.asarray(step_integral(h * substeps, w, f_d, contact(arm.coords(q))[0]), dtype=float)
         q, qd, w = rk4(q, qd, w, tau_held if digital else None)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))) or float(np.max(np.abs(qd))) > _QD_MAX:
             diverged = True

@@ -30,6 +30,7 @@ Array = np.ndarray
 
 _njit, _njit_inline, _njit_law = _fs._njit, _fs._njit_inline, _fs._njit_law
 _component = _njit_law(_fs._CONTROL_LAWS.component)  # u_i of (16), on arrays
+_integral = _fs._integral  # the digital loop's w + T (f_d - f), generated
 
 #: Largest joint speed before a run is called diverged, rad/s (as the Python loop).
 QD_MAX = 1.0e3
@@ -222,8 +223,12 @@ def _loop6(mdl, q0, x_d, f_d, nrm, c0, k, R0T, L, gains, h, n_steps, substeps, d
     for i in range(n_steps + 1):
         held = digital and i % substeps != 0  # at a sample (or in continuous time) the law acts
         a1, w1, tau1, x, f, pen = _deriv(mdl, q, qd, w, tau, held, gains, x_d, f_d, nrm, c0, k, R0T, L, ws)
-        if digital and not held:
-            tau = tau1
+        if digital:
+            w1 = np.zeros(6)  # the integral is held with the sample ...
+            if not held:  # ... and updated at it, after the command (rectangle rule)
+                tau = tau1
+                if i < n_steps:
+                    w = _integral(h * substeps, w, f_d, f)
         # the state after step i - 1: contact, losses and the kept samples
         if i > 0:
             max_pen = max(max_pen, pen)
@@ -250,7 +255,8 @@ def _loop6(mdl, q0, x_d, f_d, nrm, c0, k, R0T, L, gains, h, n_steps, substeps, d
         v4 = qd + h * a3
         q = q + h / 6 * (v1 + 2 * v2 + 2 * v3 + v4)
         qd = qd + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
-        w = w + h / 6 * (w1 + 2 * w2 + 2 * w3 + w4)
+        if not digital:
+            w = w + h / 6 * (w1 + 2 * w2 + 2 * w3 + w4)
         done = i + 1
         bad = False
         for j in range(n):

@@ -1,0 +1,215 @@
+"""The exported controller of a 6-DOF problem (m = 6): the header's lf_coordinates and lf_step, and
+the Python module's, against Arm6, Pinocchio's log3 and the law (16) at m = 6.
+
+Tolerances: the coordinates x and their rate against Arm6 (Pinocchio) relative 1e-12 on x and
+1e-10 on ẋ (different operation orders; J_l⁻¹ and the Jacobian), the law against
+:func:`lyapforce.simulation.arm6.law16_operational` 1e-12 relative (the same expression printed in
+C and in Python).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib.util
+import shutil
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from typer.testing import CliRunner
+
+from lyapforce.cli import app
+from lyapforce.errors import SpecError
+from lyapforce.export import registry
+from lyapforce.export.c_header import c_header
+from lyapforce.export.controller import controller_export
+from lyapforce.export.python_module import python_module
+from lyapforce.gains.workflow import design
+from lyapforce.plant.operational import left_jacobian_inv, load_arm6
+from lyapforce.simulation.arm6 import law16_operational
+from lyapforce.spec import Gains, problem_from_dict
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "ur5_6dof.toml"
+CC = shutil.which("cc") or shutil.which("gcc")
+needs_cc = pytest.mark.skipif(CC is None, reason="no C compiler (CI installs gcc)")
+
+
+def _digital_problem():
+    d = tomllib.loads(EXAMPLE.read_text())
+    d["simulation"]["sample_period"] = 0.001
+    return problem_from_dict(d)
+
+
+@pytest.fixture(scope="module")
+def run6():
+    return design(_digital_problem(), show_progress=False)
+
+
+@pytest.fixture(scope="module")
+def ctrl6(run6):
+    return controller_export(run6)
+
+
+@pytest.fixture(scope="module")
+def arm(run6):
+    p = run6.problem
+    return load_arm6(p.robot, p.pose_box().coordinates)
+
+
+@pytest.fixture(scope="module")
+def lib(ctrl6, tmp_path_factory):
+    if CC is None:
+        pytest.skip("no C compiler (CI installs gcc)")
+    tmp = tmp_path_factory.mktemp("c6")
+    (tmp / "lyapforce_controller.h").write_text(c_header(ctrl6))
+    (tmp / "w.c").write_text(
+        '#include <stddef.h>\n#include "lyapforce_controller.h"\n'
+        "size_t w_size(void) { return sizeof(lf_state); }\n"
+        "void w_reset(void *s) { lf_reset((lf_state *)s); }\n"
+        "void w_step(void *s, const double *x, const double *v, const double *f, const double *g, double *u)\n"
+        "{ lf_step(lf_certified_params(), (lf_state *)s, x, v, f, g, u); }\n"
+        "void w_coords(const double *R, const double *p, const double *tw, double *x, double *xd)\n"
+        "{ lf_coordinates(R, p, tw, x, xd); }\n"
+    )
+    so = tmp / "w.so"
+    subprocess.run([CC, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-shared", "-fPIC",
+                    str(tmp / "w.c"), "-o", str(so), "-lm"], check=True, capture_output=True, text=True)
+    out = ctypes.CDLL(str(so))
+    out.w_size.restype = ctypes.c_size_t
+    return out
+
+
+@pytest.fixture(scope="module")
+def py6(ctrl6, tmp_path_factory):
+    path = tmp_path_factory.mktemp("py6") / "lyapforce_controller6.py"
+    path.write_text(python_module(ctrl6))
+    spec = importlib.util.spec_from_file_location("lyapforce_controller6", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _arr(values) -> ctypes.Array:
+    a = np.ascontiguousarray(values, dtype=float)
+    return (ctypes.c_double * a.size)(*a)
+
+
+def _c_coords(lib, R, p, twist):
+    x, xd = (ctypes.c_double * 6)(), (ctypes.c_double * 6)()
+    lib.w_coords(_arr(np.asarray(R).ravel()), _arr(p), _arr(twist), x, xd)
+    return np.array(x), np.array(xd)
+
+
+def test_the_export_is_six_dimensional(ctrl6, run6):
+    box = run6.problem.pose_box()
+    assert ctrl6.m == 6 and len(ctrl6.normal) == 6 and ctrl6.normal[3:] == (0.0, 0.0, 0.0)
+    np.testing.assert_allclose(ctrl6.x_target, box.x_of(run6.problem.task.position, run6.problem.task.orientation))
+    R0 = np.array(ctrl6.coordinates["R0"]).reshape(3, 3)
+    np.testing.assert_allclose(R0, pin.exp3(np.array(box.coordinates.reference_orientation)), atol=1e-15)
+    text = c_header(ctrl6)
+    assert "#define LF_M 6" in text and "static inline void lf_coordinates(" in text
+    assert "Coordinates (m = 6): x = (p, L phi)" in text
+
+
+@needs_cc
+def test_lf_coordinates_are_arm6s_coordinates_and_rates(lib, py6, arm):
+    rng = np.random.default_rng(11)
+    for _ in range(25):
+        q = arm.reference_q + rng.uniform(-0.5, 0.5, 6)
+        qd = rng.uniform(-1.0, 1.0, 6)
+        p, R = arm.pose(q)
+        twist = arm.jacobian(q) @ qd
+        want_x, want_xd = arm.coords(q), arm.jacobian_x(q) @ qd
+        for x, xd in (_c_coords(lib, R, p, twist), tuple(map(np.array, py6.coordinates(R.ravel().tolist(),
+                                                                                        p.tolist(), twist.tolist())))):
+            np.testing.assert_allclose(x, want_x, rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(xd, want_xd, rtol=1e-10, atol=1e-10 * np.abs(want_xd).max())
+
+
+@needs_cc
+@pytest.mark.parametrize("angle", [0.0, 1e-7, 0.4, 2.5, np.pi - 0.05, np.pi - 1e-4])
+def test_lf_coordinates_on_every_branch_of_the_rotation_vector(lib, py6, ctrl6, angle):
+    R0 = np.array(ctrl6.coordinates["R0"]).reshape(3, 3)
+    L = ctrl6.coordinates["length_scale"]
+    rng = np.random.default_rng(int(angle * 1e4))
+    for _ in range(5):
+        a = rng.normal(size=3)
+        phi = angle * a / np.linalg.norm(a)
+        R = pin.exp3(phi) @ R0
+        p, twist = rng.normal(size=3), rng.normal(size=6)
+        want_xd = np.concatenate([twist[:3], L * left_jacobian_inv(phi) @ twist[3:]])
+        for x, xd in (_c_coords(lib, R, p, twist),
+                      tuple(map(np.array, py6.coordinates(R.ravel().tolist(), p.tolist(), twist.tolist())))):
+            np.testing.assert_allclose(x[:3], p, rtol=0, atol=0)
+            np.testing.assert_allclose(x[3:] / L, phi, rtol=0, atol=1e-9)  # φ near π: O(eps/(π-θ))
+            np.testing.assert_allclose(pin.exp3(x[3:] / L) @ R0, R, rtol=0, atol=1e-13)
+            np.testing.assert_allclose(xd, want_xd, rtol=1e-7, atol=1e-9)
+
+
+@needs_cc
+def test_lf_step_is_the_law_at_m6(lib, py6, ctrl6):
+    g6 = Gains(ctrl6.kp, ctrl6.kd, ctrl6.kf, ctrl6.ki)
+    T = ctrl6.sample_period
+    f_d, x_d = np.array(ctrl6.f_d), np.array(ctrl6.x_target)
+    rng = np.random.default_rng(2)
+    state = ctypes.create_string_buffer(lib.w_size())
+    lib.w_reset(state)
+    ps = py6.State()
+    params = py6.certified_params()
+    w = np.zeros(6)
+    for _ in range(5):
+        x, xdot, f, g = (rng.normal(size=6) for _ in range(4))
+        want = law16_operational(g6, x, xdot, x_d, f_d, f, w) + g
+        u = (ctypes.c_double * 6)()
+        lib.w_step(state, _arr(x), _arr(xdot), _arr(f), _arr(g), u)
+        np.testing.assert_allclose(np.array(u), want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+        u_py = py6.step(params, ps, x.tolist(), xdot.tolist(), f.tolist(), g.tolist())
+        np.testing.assert_allclose(np.array(u_py), want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+        w = w + T * (f_d - f)  # the printed integral, rectangle rule
+
+
+def test_vendor_files_refuse_a_six_dof_controller(ctrl6):
+    for name in ("franka", "ros2-admittance", "fzi-compliance"):
+        with pytest.raises(SpecError, match="translational"):
+            registry.export_files(name, ctrl6)
+
+
+def test_cli_exports_a_six_dof_controller(tmp_path):
+    src = EXAMPLE.read_text().replace("sample_period = 0.0 ", "sample_period = 0.001 ", 1)
+    prob = tmp_path / "u6.toml"
+    prob.write_text(src)
+    runner = CliRunner()
+    r = runner.invoke(app, ["export", str(prob), "--format", "python", "--out", str(tmp_path / "py"), "-q"])
+    assert r.exit_code == 0, r.output
+    text = (tmp_path / "py" / "lyapforce_controller.py").read_text()
+    assert "M = 6" in text and "def coordinates(R, p, twist):" in text
+    r = runner.invoke(app, ["export", str(prob), "--format", "franka", "--out", str(tmp_path / "fr"), "-q"])
+    assert r.exit_code == 2 and "translational" in r.output
+    r = runner.invoke(app, ["export", str(EXAMPLE), "--format", "c", "--out", str(tmp_path / "c"), "-q"])
+    assert r.exit_code == 2 and "sample period" in r.output  # the example is continuous-time
+    code = f"import sys; sys.path.insert(0, {str(tmp_path / 'py')!r}); import lyapforce_controller as m; " \
+           "print(m.coordinates([1,0,0,0,-1,0,0,0,-1], [0.4,0,0.15], [0,0,0,0,0,0]))"
+    out = subprocess.run([sys.executable, "-S", "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+
+
+def test_six_dof_parameter_file_validates_and_check_reproduces_the_verdict(ctrl6, tmp_path):
+    import json
+
+    import jsonschema
+
+    from lyapforce.export.parameters import SCHEMA_PATH, json_text
+
+    doc = json.loads(json_text(ctrl6))
+    jsonschema.validate(doc, json.loads(SCHEMA_PATH.read_text()))
+    assert doc["m"] == 6 and doc["coordinates"]["length_scale"] == ctrl6.coordinates["length_scale"]
+    assert "L phi_d" in doc["parameters"]["x_target"]["description"]
+    path = tmp_path / "p6.json"
+    path.write_text(json.dumps(doc))
+    r = CliRunner().invoke(app, ["check", str(path)])
+    assert r.exit_code == 0 and "CERTIFIED" in r.output and "6-DOF" in r.output
