@@ -16,7 +16,10 @@
 #
 # A certificate is a promise about a model. This notebook runs the UR5 of the default
 # problem (wrist locked, pressing 10 N on a table) under the paper's law (16) with gains
-# designed by `lyapforce.gains.synthesis.tune`, and checks what the paper claims:
+# designed by `lyapforce.gains.synthesis.tune`, and checks what the paper claims. The default
+# problem runs the practice lyapforce recommends: the force integral only while the arm
+# presses (`[controller] integral = "in_contact"`) and the set point moving at 2 cm/s
+# (`approach_speed_limit`); in contact that is the law (16) itself. Claims:
 #
 # * the force error goes to zero, at the expense of a position error along the normal n:
 #   the arm settles at the predicted equilibrium x∞ of eq. (12), with f∞ = f_d (13);
@@ -35,7 +38,7 @@ from lyapforce.plant.robots import load_robot
 from lyapforce.presentation.plots import plot_campaign, plot_simulation
 from lyapforce.simulation.campaign import run_campaign
 from lyapforce.simulation.simulate import simulate
-from lyapforce.spec import Gains, default_problem, to_dict
+from lyapforce.spec import ControllerSpec, Gains, default_problem, to_dict
 
 problem = default_problem()
 robot = load_robot(problem.robot)
@@ -64,9 +67,11 @@ plot_simulation(contact)
 # %% [markdown]
 # ## Unplanned contact
 #
-# Start 2 cm off the table (`simulation.start_offset`), in free space. The force integral
-# winds up while there is no contact — part of the scheme: it drives the arm into the
-# table — and the run still ends at x∞. The overshoot on impact is the price.
+# Start 2 cm off the table (`simulation.start_offset`), in free space. The set point moves
+# towards x_d (2 cm below the table top) at 2 cm/s and the integral is held until the arm
+# presses, so nothing winds up before the impact; the run still ends at x∞. The overshoot on
+# impact is the price of the approach. (The integral as printed in (16) winds up in free
+# space at f_d N s per second; notebook 05 and the report compare the two.)
 
 # %%
 unplanned = simulate(problem, choice.gains, scenario="unplanned", rho=choice.rho, robot=robot)
@@ -78,7 +83,8 @@ plot_simulation(unplanned)
 # ## V(t) in continuous time
 #
 # The proof is a continuous-time argument; with the certificate's ρ and the arm in
-# contact throughout, V must not increase (checked to a stated relative tolerance, set in `lyapforce.tolerances`).
+# contact throughout, V must not increase (checked to a stated relative tolerance, set in `lyapforce.tolerances`)
+# once the set point is still: x∞ moves with x_d during the ramp, so V is judged from its end.
 
 # %%
 cont = simulate(problem, choice.gains, scenario="contact", rho=choice.rho, robot=robot,
@@ -90,13 +96,14 @@ plot_simulation(cont)
 # %% [markdown]
 # ## A set-point change along the table, and full compensation for comparison
 #
-# From the exact equilibrium, x_d steps 5 cm along the table at a third of the run. The
-# full-compensation law (9)+(11) reaches the same equilibrium: the paper's point is that
-# (16) needs no model beyond gravity to get there.
+# From the exact equilibrium, x_d moves 5 cm along the table, at 2 cm/s, from a third of a
+# 7 s run. The full-compensation law (9)+(11) reaches the same equilibrium: the paper's point
+# is that (16) needs no model beyond gravity to get there.
 
 # %%
 for controller in ("paper", "full"):
-    r = simulate(problem, choice.gains, scenario="setpoint", controller=controller, rho=choice.rho, robot=robot)
+    r = simulate(problem, choice.gains, scenario="setpoint", controller=controller, rho=choice.rho, robot=robot,
+                 duration=7.0)
     mm = r.metrics
     print(f"{controller:5s}: |x - x_inf| = {mm.distance_to_equilibrium:.2e} m, force error "
           f"{mm.final_force_error:.2e} N, bounces {mm.contact_losses}, settling {mm.settling_time} s")
@@ -104,11 +111,13 @@ for controller in ("paper", "full"):
 # %% [markdown]
 # ## Gains far outside the certified region
 #
-# Almost no damping and a strong force integral violate (41)–(42). The run is stopped
-# when it diverges, and the reason is reported.
+# Almost no damping and a strong force integral violate (41)–(42). With the integral as
+# printed in (16) (`ControllerSpec()`, which keeps integrating when contact is lost) the run
+# diverges; it is stopped there, and the reason is reported.
 
 # %%
-bad = simulate(problem, Gains(kp=5000.0, kd=1.0, kf=0.0, ki=100.0), scenario="contact", robot=robot)
+bad = simulate(problem, Gains(kp=5000.0, kd=1.0, kf=0.0, ki=100.0), scenario="contact", robot=robot,
+               controller_spec=ControllerSpec())
 print(bad.metrics.diverged, bad.metrics.divergence_reason, "at t =", bad.metrics.divergence_time, "s")
 # figure: the diverging run with uncertified gains
 plot_simulation(bad)
@@ -121,7 +130,7 @@ plot_simulation(bad)
 # command line runs larger ones: `lyapforce campaign --runs 100`.
 
 # %%
-camp = run_campaign(problem, choice.gains, rho=choice.rho, runs=8, workers=2, duration=3.0, show_progress=False)
+camp = run_campaign(problem, choice.gains, rho=choice.rho, runs=8, workers=2, duration=5.0, show_progress=False)
 print(to_dict(camp.summary))
 # figure: the campaign's runs
 plot_campaign(camp, force_desired=problem.task.force)
