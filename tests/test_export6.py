@@ -213,3 +213,65 @@ def test_six_dof_parameter_file_validates_and_check_reproduces_the_verdict(ctrl6
     path.write_text(json.dumps(doc))
     r = CliRunner().invoke(app, ["check", str(path)])
     assert r.exit_code == 0 and "CERTIFIED" in r.output and "6-DOF" in r.output
+
+
+@needs_cc
+def test_the_exported_controller_closes_the_loop_of_the_six_joint_arm(lib, run6, arm):
+    """The header drives the 6-joint arm (Pinocchio's ABA, RK4, the torque held over T): the run is
+    the digital run of simulate_arm6 (the trajectories agree to 1e-9) and reaches the 6-D
+    equilibrium (12)-(13)."""
+    from lyapforce.simulation.arm6 import Arm6RunOptions, _task6, equilibrium6, simulate_arm6
+
+    problem = run6.problem
+    T, duration = problem.simulation.sample_period, 6.0
+    ref = simulate_arm6(problem, run6.gains, arm=arm, engine="python", duration=duration, sample_period=T,
+                        record_every=1)
+    task = _task6(problem, arm, ref.summary.branch, Arm6RunOptions())
+    model, data = arm.model, arm.model.createData()
+    n6 = np.concatenate([task.n_p, np.zeros(3)])
+
+    def contact(x):
+        pen = float(task.n_p @ (x[:3] - task.x0p))
+        return task.k * pen * n6 if pen > 0.0 else np.zeros(6)
+
+    def accel(q, qd, tau):
+        Jx = arm.jacobian_x(q)
+        return np.array(pin.aba(model, data, q, qd, tau - Jx.T @ contact(arm.coords(q))))
+
+    state = ctypes.create_string_buffer(lib.w_size())
+    lib.w_reset(state)
+    q, qd = task.q0.copy(), np.zeros(6)
+    qs = [q.copy()]
+    for _ in range(int(round(duration / T))):
+        p, R = arm.pose(q)
+        x, xdot = _c_coords(lib, R, p, arm.jacobian(q) @ qd)
+        u = (ctypes.c_double * 6)()
+        lib.w_step(state, _arr(x), _arr(xdot), _arr(contact(x)), _arr(np.zeros(6)), u)
+        tau = arm.jacobian_x(q).T @ np.array(u) + arm.gravity(q)
+        h = T
+        a1 = accel(q, qd, tau)
+        a2 = accel(q + 0.5 * h * qd, qd + 0.5 * h * a1, tau)
+        a3 = accel(q + 0.5 * h * (qd + 0.5 * h * a1), qd + 0.5 * h * a2, tau)
+        a4 = accel(q + h * (qd + 0.5 * h * a2), qd + h * a3, tau)
+        v2, v3, v4 = qd + 0.5 * h * a1, qd + 0.5 * h * a2, qd + h * a3
+        q, qd = q + h / 6 * (qd + 2 * v2 + 2 * v3 + v4), qd + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+        qs.append(q.copy())
+    qs = np.array(qs)
+    assert qs.shape == ref.q.shape
+    assert float(np.max(np.abs(qs - ref.q))) <= 1e-9 * float(np.max(np.abs(ref.q)))
+    x_inf, _ = equilibrium6(problem, task.k)
+    assert np.linalg.norm(arm.coords(q) - x_inf) < 1e-6
+
+
+@needs_cc
+def test_the_six_dof_header_compiles_as_cpp17(ctrl6, tmp_path):
+    cxx = shutil.which("c++") or shutil.which("g++")
+    if cxx is None:
+        pytest.skip("no C++ compiler (CI installs g++)")
+    (tmp_path / "lyapforce_controller.h").write_text(c_header(ctrl6))
+    (tmp_path / "use.cpp").write_text('#include "lyapforce_controller.h"\n'
+                                      "int main() { double R[9] = {1, 0, 0, 0, -1, 0, 0, 0, -1}, p[3] = {0.4, 0, 0.15};\n"
+                                      "  double tw[6] = {0}, x[6], xd[6]; lf_coordinates(R, p, tw, x, xd); return 0; }\n")
+    r = subprocess.run([cxx, "-std=c++17", "-Wall", "-Wextra", "-Werror", str(tmp_path / "use.cpp"), "-o",
+                        str(tmp_path / "use")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
