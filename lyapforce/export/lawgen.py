@@ -48,8 +48,20 @@ _PY_SCALARS = {"kp": "p.kp", "kd": "p.kd", "kf": "p.kf", "ki": "p.ki"}
 
 
 def law_component(expr: sp.Matrix, symbols: Any) -> sp.Expr:
-    """Row 0 of the law (16): :func:`lyapforce.derivation.codegen.law_component` with the law's
-    scalar and vector arguments (ValueError when a row couples components)."""
+    """Row 0 of the law (16): :func:`lyapforce.derivation.codegen.law_component` with its arguments.
+
+    Parameters
+    ----------
+    expr : sympy Matrix
+        The law (16), m x 1.
+    symbols : namespace
+        The derivation's symbols.
+
+    Returns
+    -------
+    sympy Expr
+        Row 0 (ValueError when a row couples components).
+    """
     from lyapforce.derivation.codegen import law_component as component
 
     return component(expr, symbols, tuple(_C_SCALARS), tuple(_C_VECTORS))
