@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import ctypes
 import importlib.util
+import os
 import shutil
 import subprocess
 import sys
@@ -36,7 +37,10 @@ from lyapforce.spec import Gains, problem_from_dict
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "ur5_6dof.toml"
 CC = shutil.which("cc") or shutil.which("gcc")
-needs_cc = pytest.mark.skipif(CC is None, reason="no C compiler (CI installs gcc)")
+#: As tests/test_export.py: under LYAPFORCE_REQUIRE_CC=1 (CI, which installs gcc) a missing
+#: compiler fails these tests instead of skipping them.
+REQUIRE_CC = os.environ.get("LYAPFORCE_REQUIRE_CC") == "1"
+needs_cc = pytest.mark.skipif(CC is None and not REQUIRE_CC, reason="no C compiler (cc): CI installs gcc")
 
 
 def _digital_problem():
@@ -63,8 +67,7 @@ def arm(run6):
 
 @pytest.fixture(scope="module")
 def lib(ctrl6, tmp_path_factory):
-    if CC is None:
-        pytest.skip("no C compiler (CI installs gcc)")
+    assert CC is not None, "no C compiler (cc) although LYAPFORCE_REQUIRE_CC=1"
     tmp = tmp_path_factory.mktemp("c6")
     (tmp / "lyapforce_controller.h").write_text(c_header(ctrl6))
     (tmp / "w.c").write_text(
@@ -266,8 +269,9 @@ def test_the_exported_controller_closes_the_loop_of_the_six_joint_arm(lib, run6,
 @needs_cc
 def test_the_six_dof_header_compiles_as_cpp17(ctrl6, tmp_path):
     cxx = shutil.which("c++") or shutil.which("g++")
-    if cxx is None:
-        pytest.skip("no C++ compiler (CI installs g++)")
+    if cxx is None and not REQUIRE_CC:
+        pytest.skip("no C++ compiler (c++): CI installs g++")
+    assert cxx is not None, "no C++ compiler (c++) although LYAPFORCE_REQUIRE_CC=1"
     (tmp_path / "lyapforce_controller.h").write_text(c_header(ctrl6))
     (tmp_path / "use.cpp").write_text('#include "lyapforce_controller.h"\n'
                                       "int main() { double R[9] = {1, 0, 0, 0, -1, 0, 0, 0, -1}, p[3] = {0.4, 0, 0.15};\n"
