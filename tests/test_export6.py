@@ -176,6 +176,26 @@ def test_lf_step_is_the_law_at_m6(lib, py6, ctrl6):
         w = w + T * (f_d - f)  # the printed integral, rectangle rule
 
 
+def test_the_header_comments_are_ascii_without_lost_symbols(ctrl6):
+    """Every symbol of the comment block is spelled out (phi, R0, L^2, beta), none lost to '?'."""
+    text = c_header(ctrl6)
+    comments = text[:text.index("#ifndef")]
+    assert text.isascii() and "?" not in comments
+    for words in ("x = (p, L phi)", "R = exp([phi]x) R0", "k_P L^2", "J_x = dx/dq = T(x)^-1 J",
+                  "f = (f_p, 0, 0, 0)", "B = betaI"):
+        assert words in comments, words
+
+
+def test_python_coordinates_take_rows_or_a_flat_list_and_refuse_other_shapes(py6):
+    R = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]]
+    flat = [v for row in R for v in row]
+    p, tw = [0.4, 0.0, 0.15], [0.0] * 6
+    assert py6.coordinates(R, p, tw) == py6.coordinates(flat, p, tw)
+    assert py6.coordinates(np.array(R), p, tw) == py6.coordinates(flat, p, tw)
+    with pytest.raises(ValueError, match="9 numbers"):
+        py6.coordinates(flat[:8], p, tw)
+
+
 def test_vendor_files_refuse_a_six_dof_controller(ctrl6):
     for name in ("franka", "ros2-admittance", "fzi-compliance"):
         with pytest.raises(SpecError, match="translational"):
@@ -191,8 +211,12 @@ def test_cli_exports_a_six_dof_controller(tmp_path):
     assert r.exit_code == 0, r.output
     text = (tmp_path / "py" / "lyapforce_controller.py").read_text()
     assert "M = 6" in text and "def coordinates(R, p, twist):" in text
+    import time
+
+    t0 = time.perf_counter()
     r = runner.invoke(app, ["export", str(prob), "--format", "franka", "--out", str(tmp_path / "fr"), "-q"])
     assert r.exit_code == 2 and "translational" in r.output
+    assert r.output.count("\n") == 1 and time.perf_counter() - t0 < 5.0  # one line, before any tuning
     r = runner.invoke(app, ["export", str(EXAMPLE), "--format", "c", "--out", str(tmp_path / "c"), "-q"])
     assert r.exit_code == 2 and "sample period" in r.output  # the example is continuous-time
     code = f"import sys; sys.path.insert(0, {str(tmp_path / 'py')!r}); import lyapforce_controller as m; " \

@@ -38,6 +38,12 @@ def test_first_block_of_the_default_problem_when_everything_passes(default_job):
     assert all(ln["mark"] == MARK_PASS for ln in fb["lines"] if ln["ok"])
     assert "set point moves at 0.02 m/s" in lines[3]
     assert "design.max_force not set" in lines[4]
+    # the peak of the designed law's runs, not of the full-compensation comparison (9)+(11)
+    paper = max(r.metrics.peak_force for r in default_job.runs if r.controller == "paper")
+    full = max(r.metrics.peak_force for r in default_job.runs if r.controller == "full")
+    assert paper != full
+    assert "in the simulations of law (16)" in lines[4]
+    assert f"{paper:.4g} N in the simulations of law (16)" in lines[4]
     assert lines[-1] == '  what each answer covers: "What this covers" in out/report.html#covers'
 
 

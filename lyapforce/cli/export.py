@@ -97,6 +97,10 @@ def export_command(
         raise SpecError("--out", "give the folder to write the exported files to.")
     check_out_folder(out, overwrite)
     prob = flags.load(problem)
+    m = 6 if prob.six_dof else 3
+    if m not in exp.dimensions:  # before any work: the vendor mappings are translational
+        raise SpecError("--format", f"{exp.name} maps the translational law (m = 3) only; for a 6-DOF problem "
+                        "export the controller itself (--format c or python) or its parameters (json, yaml).")
     if prob.gains is not None:
         # as `tune`: the default gains are the design's; a [gains] table is what it replaces
         from dataclasses import replace

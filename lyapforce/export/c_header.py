@@ -224,7 +224,7 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
             "    double sensor_steady[LF_NS];   /* (I - A)^-1 B: the start at the first sample */",
         ]
     six = ctrl.m == 6
-    L += ["    double sensor_D;"]
+    L += ["    double sensor_D;               /* the chain's feed-through: m_j = C s_j + D r_j */"]
     if six:
         L += [
             "    double R0[9];              /* R_0 of x = (p, L phi), R = exp([phi]x) R_0, row by row */",

@@ -65,7 +65,7 @@ SIGN_CONVENTION = (
 #: The order of one sample's updates (module docstring), said in every exported file.
 STEP_CONVENTION = (
     "One call = one sample j (t_j = j T), in this order, exactly as lyapforce's digital loop: "
-    "(1) set point x_d = x0 + min(1, v t_j / L) (x_target - x0), L = |x_target - x0|, x0 = the x "
+    "(1) set point x_d = x0 + min(1, v t_j / D) (x_target - x0), D = |x_target - x0|, x0 = the x "
     "of the first step after a reset (x_d = x_target when no approach speed limit is set); "
     "(2) sensor chain on the raw force r_j = f: m_j = C s_j + D r_j, then s_{j+1} = A s_j + B r_j "
     "(per component; delay line then filter; s starts at the steady state of the first sample); "
@@ -416,7 +416,10 @@ def controller_export(design: Any, *, forced: bool = False, m: int | None = None
 
 _ASCII = {"λ": "lambda", "Φ": "Phi", "ρ": "rho", "‖": "|", "⪯": "<=", "≤": "<=", "≥": ">=", "∈": "in",
           "—": "-", "–": "-", "ẋ": "xdot", "ᵀ": "^T", "⁻¹": "^-1", "·": " ", "√": "sqrt", "×": "x",
-          "’": "'", "“": '"', "”": '"', "→": "->", "∫": "integral"}
+          "’": "'", "“": '"', "”": '"', "→": "->", "∫": "integral", "φ": "phi", "β": "beta",
+          "ω": "omega", "π": "pi", "θ": "theta", "σ": "sigma", "₀": "0", "₁": "1", "₂": "2", "₃": "3",
+          "₆": "6", "²": "^2", "³": "^3", "⊗": "(x)", "≈": "~", "…": "...", "−": "-",
+          "ṡ": "sdot", "ₙ": "_n", "ₚ": "_p", "ₘ": "_m", "ᴹ": "_M"}
 
 
 def ascii_text(text: str) -> str:
@@ -467,8 +470,12 @@ def header_lines(ctrl: ControllerExport) -> list[str]:
             f"Coordinates (m = 6): x = (p, L phi), R = exp([phi]x) R0, L = {ctrl.coordinates['length_scale']!r} m, "
             f"R0 = rotation vector {ctrl.coordinates['reference_orientation']!r} rad; xdot = (v, L J_l(phi)^-1 omega) "
             "for the twist (v, omega) of the tool frame in base axes; lf_coordinates forms both from a pose and a "
-            "twist. The plane acts on position at the tool frame's origin: n = (n_p, 0), no moment. The "
-            "orientation set point is L phi_d; the rotational stiffness is k_P L^2 N m/rad near phi_d."]),
+            "twist. The plane acts on position at the tool frame's origin: n = (n_p, 0), no moment, so pass "
+            "f = (f_p, 0, 0, 0). The orientation set point is L phi_d; the rotational stiffness is k_P L^2 "
+            "N m/rad near phi_d. u is the force of the coordinates x, N: apply tau = J_x^T u with "
+            "J_x = dx/dq = T(x)^-1 J, T = blockdiag(I, J_l(phi)/L) and J the geometric Jacobian of the tool "
+            "frame in base axes (not J itself); the wrench it commands is (u[0:3] N, L J_l(phi)^-T u[3:6] "
+            "N m)."]),
         "Inputs: x, xdot the operational coordinates and velocity; f the raw measured contact "
         "force (the sensor chain runs inside); g = g(x), gravity in operational space (a caller "
         "that compensates gravity in joint space passes g = 0 and adds g_Q itself). Output: u, "

@@ -175,7 +175,10 @@ _COORDINATES = '''
 
 def coordinates(R, p, twist):
     """m = 6: x = (p, L phi), phi = log(R R0^T), and xdot = (v, L J_l(phi)^-1 omega) from the tool
-    frame's rotation R (row by row, 9 numbers), origin p and twist (v, omega) in base axes."""
+    frame's rotation R (row by row, 9 numbers, or 3 rows of 3), origin p and twist (v, omega) in base axes."""
+    R = [float(v) for row in R for v in row] if len(R) == 3 else [float(v) for v in R]
+    if len(R) != 9 or len(p) != 3 or len(twist) != 6:
+        raise ValueError("coordinates: R must be 9 numbers row by row (or 3 rows of 3), p 3 and twist 6 numbers")
     Rr = [sum(R[3 * i + l] * R0[3 * j + l] for l in range(3)) for i in range(3) for j in range(3)]
     cth = 0.5 * (Rr[0] + Rr[4] + Rr[8] - 1.0)
     v = [Rr[7] - Rr[5], Rr[2] - Rr[6], Rr[3] - Rr[1]]

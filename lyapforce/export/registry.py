@@ -35,6 +35,8 @@ class Exporter:
         The format is the digital controller itself (needs a sample period T > 0).
     refused : str or None
         Why this target is refused (no honest mapping exists); None for a real exporter.
+    dimensions : tuple of int
+        The operational dimensions m it writes (a 6-DOF problem's controller has m = 6).
     """
 
     name: str
@@ -42,6 +44,7 @@ class Exporter:
     files: Callable[[ControllerExport], dict[str, str]]
     digital: bool = False
     refused: str | None = None
+    dimensions: tuple[int, ...] = (3, 6)
 
     def write(self, ctrl: ControllerExport, folder: str | Path) -> list[Path]:
         """Write this format's files into ``folder`` as one atomic unit.
@@ -85,11 +88,11 @@ EXPORTERS: dict[str, Exporter] = {e.name: e for e in (
     Exporter("yaml", "the same parameter set as YAML (lyapforce_parameters.yaml)",
              _one("lyapforce_parameters.yaml", parameters.yaml_text)),
     Exporter("franka", "Franka Cartesian impedance example's compliance parameters (exact k_P only)",
-             _one("franka_cartesian_impedance.yaml", vendors.franka_impedance)),
+             _one("franka_cartesian_impedance.yaml", vendors.franka_impedance), dimensions=(3,)),
     Exporter("ros2-admittance", "ros2_controllers admittance_controller parameters (approximate)",
-             _one("ros2_admittance_controller.yaml", vendors.ros2_admittance)),
+             _one("ros2_admittance_controller.yaml", vendors.ros2_admittance), dimensions=(3,)),
     Exporter("fzi-compliance", "FZI cartesian_controllers compliance stiffness (approximate)",
-             _one("fzi_cartesian_compliance.yaml", vendors.fzi_compliance)),
+             _one("fzi_cartesian_compliance.yaml", vendors.fzi_compliance), dimensions=(3,)),
     Exporter("ur-force-mode", "refused: UR force_mode exposes no gain of the law",
              _one("ur_force_mode.txt", vendors.ur_force_mode), refused=vendors.UR_FORCE_MODE_REASON),
 )}

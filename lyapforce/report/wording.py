@@ -542,7 +542,8 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
 
     f_d = float(p.task.force)
     mf = p.design.max_force
-    sims = [r.metrics.peak_force for r in job.runs if r.metrics is not None]
+    # the designed law's runs only: the full-compensation run (9)+(11) is a comparison
+    sims = [r.metrics.peak_force for r in job.runs if r.metrics is not None and r.controller == "paper"]
     peak_sim = max(sims) if sims else None
     peak_camp = job.campaign_peak_force
     peak_imp = None if env is None else env.approach.peak_force
@@ -552,7 +553,7 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
         parts.append(f"{f(peak_imp, unit='N')} at impact (at the approach limit, "
                      f"{f(env.approach.speed_max, unit='m/s')})")
     if peak_sim is not None:
-        parts.append(f"{f(peak_sim, unit='N')} in the simulations")
+        parts.append(f"{f(peak_sim, unit='N')} in the simulations of law (16)")
     if peak_camp is not None:
         parts.append(f"{f(peak_camp, unit='N')} in the campaign")
     limit = (f"design.max_force = {f(mf, unit='N')}" if mf is not None
