@@ -768,9 +768,9 @@ def _vec_text(v: Any) -> str:
 #: What a 6-DOF verdict rests on beside the bounds: the conditions are the paper's, proven again at m = 6.
 SIX_DOF_CONDITIONS = (
     "conditions (41)–(43) as for m = 3: the proof rebuilt at m = 6 with n = (n_p, 0) (contact at the "
-    "tool frame's origin, no moment) gives the same blocks and conditions; a digital loop (T > 0) is "
-    "analysed at B = βI and at B aligned with n, where the 6-D loop splits into the 3-coordinate "
-    "loop's normal and tangential channels"
+    "tool frame's origin, no moment) gives the same blocks and conditions; a digital loop's figures "
+    "(T > 0) evaluate B = βI (and, where they say so, B aligned with n), for which the 6-D loop splits "
+    "into the 3-coordinate loop's normal and tangential channels"
 )
 
 

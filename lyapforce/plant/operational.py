@@ -70,7 +70,6 @@ from pathlib import Path
 
 import numpy as np
 
-from lyapforce import tolerances as tol
 from lyapforce.catalogue import entry as builtin_entry
 from lyapforce.errors import RobotModelError, SpecError
 from lyapforce.plant import robots as _robots
@@ -403,13 +402,7 @@ class Arm6:
         BQ = self.mass_matrix(q)
         B = Jxinv.T @ BQ @ Jxinv
         B = 0.5 * (B + B.T)
-        eye = np.eye(6)
-        dJq = np.empty((6, 6, 6))
-        dMq = np.empty((6, 6, 6))
-        for k in range(6):
-            dJq[k] = self.jacobian_dot(q, eye[k])
-            c = self.coriolis_matrix(q, eye[k])
-            dMq[k] = c + c.T
+        dJq, dMq = _robots.velocity_linear_derivatives(self, q, 6)
         # ∂φ/∂q = J_l⁻¹ J_ω; ∂T⁻¹/∂q_k = blockdiag(0, L Σ_j ∂J_l⁻¹/∂φ_j ∂φ_j/∂q_k)
         dphi_dq = Li @ J[3:]
         dLi = self._dTinv_dphi(phi)
@@ -533,19 +526,8 @@ class Arm6:
 
     # ------------------------------------------------------------------ inverse kinematics
     def _wrap(self, q: np.ndarray) -> np.ndarray | None:
-        out = q.copy()
-        slack = tol.JOINT_LIMIT_ATOL
-        for i in range(6):
-            if self._revolute[i]:
-                a = math.remainder(out[i], 2 * math.pi)
-                for cand in (a, a + 2 * math.pi, a - 2 * math.pi):
-                    if self.q_lower[i] - slack <= cand <= self.q_upper[i] + slack:
-                        a = cand
-                        break
-                out[i] = a
-            if not (self.q_lower[i] - slack <= out[i] <= self.q_upper[i] + slack):
-                return None
-        return out
+        """Shift revolute angles by multiples of 2π into the limits; None if impossible."""
+        return _robots.wrap_into_limits(q, self.q_lower, self.q_upper, self._revolute)
 
     def _newton(self, p_t: np.ndarray, R_t: np.ndarray, q0: np.ndarray) -> np.ndarray | None:
         """Damped Newton on the pose error ``(p_t − p, log(R_t Rᵀ))`` with the geometric J."""
@@ -593,18 +575,7 @@ class Arm6:
     def ik_solutions(self, x: Sequence[float] | np.ndarray) -> dict[str, np.ndarray]:
         """Every IK solution of the pose ``x`` that the seeds find, one per branch."""
         _x, p, R = self._target(x)
-        out: dict[str, np.ndarray] = {}
-        for s in self.branch_seeds(None):
-            q = self._newton(p, R, s)
-            q = None if q is None else self._wrap(q)
-            if q is None:
-                continue
-            name = self.branch_of(q)
-            if name is not None and name not in out:
-                out[name] = q
-                if len(out) == len(self.branch_names):
-                    break
-        return {b: out[b] for b in self.branch_names if b in out}
+        return _robots.solutions_by_branch(self, lambda seed: self._newton(p, R, seed))
 
     def ik(self, x: Sequence[float] | np.ndarray, *, branch: str | None = None,
            q_guess: np.ndarray | None = None) -> np.ndarray:

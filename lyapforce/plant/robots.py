@@ -92,6 +92,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -156,6 +157,101 @@ SUGGESTED_WORKSPACES: dict[str, tuple[tuple[float, float, float], tuple[float, f
 
 _IK_MAX_ITER = 60
 _IK_MAX_STEP = 0.5  # rad (or m) per Newton step
+
+
+def velocity_linear_derivatives(arm: Any, q: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``∂J/∂q_k = J̇(q, e_k)`` and ``∂B_Q/∂q_k = C_Q(q, e_k) + C_Q(q, e_k)^T``, stacked (n, ·, ·).
+
+    Exact: both are linear in the joint velocity (Christoffel form, ``Ḃ_Q = C_Q + C_Q^T``).
+    Shared by the 3-coordinate arms and :class:`lyapforce.plant.operational.Arm6`.
+
+    Parameters
+    ----------
+    arm : Robot or Arm6
+        Gives ``jacobian_dot`` and ``coriolis_matrix``.
+    q : (n,) ndarray
+        Joint positions.
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        ``dJ[k]`` and ``dM[k]``.
+    """
+    eye = np.eye(n)
+    dJ = np.empty((n, n, n))  # J is n x n (m = n)
+    dM = np.empty((n, n, n))
+    for k in range(n):
+        dJ[k] = arm.jacobian_dot(q, eye[k])
+        c = arm.coriolis_matrix(q, eye[k])
+        dM[k] = c + c.T
+    return dJ, dM
+
+
+def wrap_into_limits(q: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                     revolute: Sequence[bool]) -> np.ndarray | None:
+    """``q`` with each revolute angle shifted by a multiple of 2π into its limits (to
+    ``JOINT_LIMIT_ATOL``); None when a joint cannot be brought inside.
+
+    Parameters
+    ----------
+    q : (n,) ndarray
+        Joint positions.
+    lower, upper : (n,) ndarray
+        Joint limits.
+    revolute : sequence of bool
+        Which joints are revolute.
+
+    Returns
+    -------
+    ndarray or None
+    """
+    out = np.array(q, dtype=float)
+    slack = tol.JOINT_LIMIT_ATOL
+    for i, rev in enumerate(revolute):
+        if rev:
+            a = math.remainder(out[i], 2 * math.pi)  # in [-π, π]
+            for cand in (a, a + 2 * math.pi, a - 2 * math.pi):
+                if lower[i] - slack <= cand <= upper[i] + slack:
+                    a = cand
+                    break
+            out[i] = a
+        if not (lower[i] - slack <= out[i] <= upper[i] + slack):
+            return None
+    return out
+
+
+def solutions_by_branch(arm: Any, solve: Callable[[np.ndarray], np.ndarray | None]) -> dict[str, np.ndarray]:
+    """One IK solution per branch of ``arm``: ``solve`` (a Newton iteration to the target) from
+    each of its seeds, wrapped into the joint limits and classified by ``arm.branch_of``; a
+    solution on a branch boundary (``branch_of`` None) is left out. Shared by the 3-coordinate
+    arms and :class:`lyapforce.plant.operational.Arm6`.
+
+    Parameters
+    ----------
+    arm : Robot or Arm6
+        Gives ``branch_seeds``, ``_wrap``, ``branch_of`` and ``branch_names``.
+    solve : callable
+        ``seed -> q`` or None (no convergence).
+
+    Returns
+    -------
+    dict of str to ndarray
+        ``{branch: q}`` in the order of ``arm.branch_names``.
+    """
+    out: dict[str, np.ndarray] = {}
+    for s in arm.branch_seeds(None):
+        q = solve(s)
+        q = None if q is None else arm._wrap(q)
+        if q is None:
+            continue
+        name = arm.branch_of(q)
+        if name is not None and name not in out:
+            out[name] = q
+            if len(out) == len(arm.branch_names):
+                break
+    return {b: out[b] for b in arm.branch_names if b in out}
 
 
 def damped_newton(
@@ -498,14 +594,7 @@ class Robot(ABC):
         Both come from quantities linear in the joint velocity: ``∂J/∂q_k = J̇(q, e_k)`` and
         ``∂B_Q/∂q_k = C_Q(q, e_k) + C_Q(q, e_k)^T`` (Christoffel form, ``Ḃ_Q = C_Q + C_Q^T``).
         """
-        eye = np.eye(3)
-        dJ = np.empty((3, 3, 3))
-        dM = np.empty((3, 3, 3))
-        for k in range(3):
-            dJ[k] = self.jacobian_dot(q, eye[k])
-            c = self.coriolis_matrix(q, eye[k])
-            dM[k] = c + c.T
-        return dJ, dM
+        return velocity_linear_derivatives(self, q, 3)
 
     def kinematics(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(x, J)``: operational point and translational Jacobian in one pass."""
@@ -611,19 +700,7 @@ class Robot(ABC):
 
     def _wrap(self, q: np.ndarray) -> np.ndarray | None:
         """Shift revolute angles by multiples of 2π into the limits; None if impossible."""
-        out = q.copy()
-        slack = tol.JOINT_LIMIT_ATOL
-        for i in range(3):
-            if self._revolute[i]:
-                a = math.remainder(out[i], 2 * math.pi)  # in [-π, π]
-                for cand in (a, a + 2 * math.pi, a - 2 * math.pi):
-                    if self.q_lower[i] - slack <= cand <= self.q_upper[i] + slack:
-                        a = cand
-                        break
-                out[i] = a
-            if not (self.q_lower[i] - slack <= out[i] <= self.q_upper[i] + slack):
-                return None
-        return out
+        return wrap_into_limits(q, self.q_lower, self.q_upper, self._revolute)
 
     def _newton(self, x: np.ndarray, q0: np.ndarray) -> np.ndarray | None:
         """Damped Newton iterations on ``fk(q) = x`` from ``q0``; None if no convergence."""
@@ -664,18 +741,7 @@ class Robot(ABC):
         Solutions on a branch boundary (a singular configuration) are left out.
         """
         x = _vec("x", x)
-        out: dict[str, np.ndarray] = {}
-        for s in self.branch_seeds(None):
-            q = self._newton(x, s)
-            q = None if q is None else self._wrap(q)
-            if q is None:
-                continue
-            name = self.branch_of(q)
-            if name is not None and name not in out:
-                out[name] = q
-                if len(out) == len(self.branch_names):
-                    break
-        return {b: out[b] for b in self.branch_names if b in out}
+        return solutions_by_branch(self, lambda seed: self._newton(x, seed))
 
     def ik(
         self,
