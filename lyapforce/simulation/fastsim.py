@@ -66,6 +66,7 @@ __all__ = [
     "run",
     "warm_up",
     "ensure_loaded",
+    "kernel_ready",
 ]
 
 #: The laws (16) and (9)+(11), generated from the derivation (plain Python functions).
@@ -1194,19 +1195,27 @@ def is_ready() -> bool:
     ``engine="auto"`` uses the compiled core only then, so that a short first run does not
     pay the one-off compile; :func:`prepare` compiles when the work repays it.
     """
+    return all(kernel_ready(kernel) for kernel in (_digital, _continuous))
+
+
+def kernel_ready(kernel: Any) -> bool:
+    """True when ``kernel`` (keyed on the laws, :func:`_keyed_on_laws`) is compiled in this
+    process or its code for this source and these laws is in numba's disk cache.
+
+    Parameters
+    ----------
+    kernel : numba dispatcher
+    """
     if not HAVE_NUMBA:  # pragma: no cover - numba is a core dependency
         return False
-    for kernel in (_digital, _continuous):
-        if kernel.signatures:
-            continue
-        try:  # numba's on-disk cache index of this kernel (written by the first compile) ...
-            index = kernel._cache._cache_file._load_index()
-        except (AttributeError, OSError, ValueError):  # pragma: no cover - another numba layout
-            return False
-        # ... holding code for this source and these laws (the last element of every key)
-        if not any(key[-1] == _CONTROL_LAWS.source_hash for key in index):
-            return False
-    return True
+    if kernel.signatures:
+        return True
+    try:  # numba's on-disk cache index of this kernel (written by the first compile) ...
+        index = kernel._cache._cache_file._load_index()
+    except (AttributeError, OSError, ValueError):  # pragma: no cover - another numba layout
+        return False
+    # ... holding code for this source and these laws (the last element of every key)
+    return any(key[-1] == _CONTROL_LAWS.source_hash for key in index)
 
 
 def prepare(samples: int) -> bool:

@@ -361,13 +361,6 @@ def run6(model: _fs.CompiledModel, run: Run6) -> Record6:
 
 
 def is_ready6() -> bool:
-    """True when the 6-joint kernel is compiled in this process or in numba's disk cache."""
-    if not _fs.HAVE_NUMBA:  # pragma: no cover - numba is a core dependency
-        return False
-    if _loop6.signatures:
-        return True
-    try:
-        index = _loop6._cache._cache_file._load_index()
-    except (AttributeError, OSError, ValueError):  # pragma: no cover - another numba layout
-        return False
-    return any(key[-1] == _fs._CONTROL_LAWS.source_hash for key in index)
+    """True when the 6-joint kernel is compiled in this process or in numba's disk cache
+    (:func:`lyapforce.simulation.fastsim.kernel_ready`)."""
+    return _fs.kernel_ready(_loop6)

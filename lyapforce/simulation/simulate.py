@@ -662,7 +662,7 @@ def simulate(
                      tangential_offset=tangential_offset, setpoint_step=setpoint_step, q_guess=q_guess,
                      desired_mass=desired_mass)
     law = _make_law(robot, controller, gains, ctx.f_d, ctx.m_d)
-    engine = _engine_choice(engine, robot, plan)
+    engine = _engine_for(engine, robot)  # both loops run every digital-loop feature: the arm decides
     if engine == "compiled":  # the kernels' load from numba's cache is not the run's time
         from lyapforce.simulation.fastsim import ensure_loaded
 
@@ -775,12 +775,6 @@ def _run_setup(
             if not (math.isfinite(m_d) and m_d > 0):
                 raise SpecError("desired_mass", f"must be > 0 kg, got {desired_mass!r}.")
     return _RunContext(n=n, x0=x0, k=k, f_dn=f_dn, f_d=f_d, setup=setup, x_inf=x_inf, f_inf=f_inf, m_d=m_d)
-
-
-def _engine_choice(engine: str, robot: Robot, plan: _Timing) -> str:
-    """The engine that runs: both loops run every sensor chain, integral variant, computation
-    delay and set-point ramp, so only the arm model decides (:func:`_engine_for`)."""
-    return _engine_for(engine, robot)
 
 
 def _run(
