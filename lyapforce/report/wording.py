@@ -58,13 +58,13 @@ RUN_METRICS: tuple[tuple[str, str, str], ...] = (
     ("distance_to_equilibrium", "distance to x∞ (12)", "m"),
     ("peak_force", "peak contact force", "N"),
     ("force_overshoot", "force overshoot", "N"),
-    ("settling_time", "settling time", "s"),
+    ("settling_time", "settling time (from x_d at rest: after a step or the set point's ramp)", "s"),
     ("contact_losses", "contact losses", ""),
     ("contact_loss_time", "time out of contact after first contact", "s"),
     ("max_penetration", "largest penetration", "m"),
     # "—" where V is not followed: not certified, full compensation, a sampled controller or
     # contact lost (SimulationMetrics.v_nonincreasing is None); the label says so.
-    ("v_nonincreasing", "V (29) non-increasing (—: the proof does not cover the run)", ""),
+    ("v_nonincreasing", "V (29) non-increasing once x_d is at rest (—: the proof does not cover the run)", ""),
 )
 
 #: (attribute of lyapforce.simulation.campaign.CampaignSummary, label, unit) shown in reports.
