@@ -499,13 +499,17 @@ def _terminate(tmp_path: Path, args: list[str], wait_children: int) -> tuple[int
             kids = [k.pid for k in proc.children(recursive=True)]
             if len(kids) >= wait_children:
                 # the workers of the work itself, not a short-lived fork of an earlier stage (the
-                # bound search's branches): still there a second later
+                # bound search's branches, which can live a second or two): the same workers
+                # still there one and two seconds later, else look again
+                first = set(kids)
                 time.sleep(1.0)
-                kids = [k.pid for k in proc.children(recursive=True)]
-                if len(kids) >= wait_children:
+                second = {k.pid for k in proc.children(recursive=True)}
+                if len(first & second) >= wait_children:
                     time.sleep(1.0)  # working
                     kids = [k.pid for k in proc.children(recursive=True)]
-                    break
+                    if len(first & set(kids)) >= wait_children:
+                        break
+                kids = []
             time.sleep(0.2)
         assert p.poll() is None, p.stderr.read().decode()  # type: ignore[union-attr]
         os.kill(p.pid, signal.SIGTERM)
