@@ -83,14 +83,14 @@ from lyapforce.plant.bounds import simulation_branch as branch_simulated
 from lyapforce.plant.robots import load_robot
 from lyapforce.runtime.progress import progress_bar
 from lyapforce.simulation.approach import CONTINUOUS_APPROACH_PERIOD
+from lyapforce.simulation.arm6 import Arm6Summary, simulate_arm6
 from lyapforce.simulation.campaign import CampaignResult, Uncertainty, run_campaign
 from lyapforce.simulation.simulate import (
     SimulationMetrics,
-    SimulationSummary,
     simulate,
     simulation_problem,
 )
-from lyapforce.simulation.traces import Trace, trace_of
+from lyapforce.simulation.traces import Trace, trace_of, trace_of6
 from lyapforce.spec import Gains, PlantBounds, Problem, Workspace
 from lyapforce.status import (
     ENVELOPE_ISOTROPIC,
@@ -158,17 +158,24 @@ class Run:
 
     Parameters
     ----------
-    summary : SimulationSummary
-        :class:`lyapforce.simulation.simulate.SimulationSummary` (settings and metrics, peak force included).
+    summary : SimulationSummary or Arm6Summary
+        :class:`lyapforce.simulation.simulate.SimulationSummary` (settings and metrics, peak force
+        included), or for a 6-DOF problem :class:`lyapforce.simulation.arm6.Arm6Summary` (the same
+        metrics, with the orientation and the 6-D equilibrium besides).
     trace : Trace
         Its time series, down-sampled (:func:`lyapforce.simulation.traces.trace_of`).
     scope : Scope
         What a simulation shows (:data:`lyapforce.status.SIMULATED`): particular runs, not a proof.
     """
 
-    summary: SimulationSummary
+    summary: Any
     trace: Trace
     scope: Scope = SIMULATED
+
+    @property
+    def six_dof(self) -> bool:
+        """Whether this is a run of the whole 6-joint arm in x = (p, L·φ)."""
+        return isinstance(self.summary, Arm6Summary)
 
     @property
     def scenario(self) -> str:
@@ -183,7 +190,9 @@ class Run:
     @property
     def metrics(self) -> SimulationMetrics:
         """The run's :class:`~lyapforce.simulation.simulate.SimulationMetrics`."""
-        return self.summary.metrics
+        m = self.summary.metrics
+        assert m is not None  # every run the job makes has its metrics
+        return m
 
     @property
     def converged(self) -> bool:
@@ -629,7 +638,7 @@ def simulation_scope(sample_period: float) -> Scope:
 
 def _campaign_stage(problem: Problem, gains: Gains, rho: float | None, settings: JobSettings) -> CampaignResult | None:
     """Stage 5b: a small campaign over sampled uncertainty (:func:`lyapforce.simulation.campaign.run_campaign`)."""
-    if settings.campaign_runs <= 0:
+    if settings.campaign_runs <= 0 or problem.six_dof:
         return None
     return run_campaign(
         problem,
@@ -871,6 +880,15 @@ class SideBySide:
 
 
 _SIMULATED = (("contact", "paper"), ("contact", "full"), ("unplanned", "paper"))
+#: The runs of a 6-DOF problem: the whole 6-joint arm in contact under law (16).
+_SIMULATED6 = (("contact", "paper"),)
+
+#: Said in a 6-DOF report: what its simulations and campaign do not cover yet.
+SIX_DOF_RUNS_NOTE = (
+    "6-DOF problem: the whole 6-joint arm is simulated in contact under the paper's law (16) in "
+    "x = (p, L·φ); the full-compensation run, the unplanned-contact run and the campaign are not "
+    "offered for the 6-joint arm yet (they are made for the 3-coordinate model)."
+)
 
 
 def _side_by_side(
@@ -887,15 +905,17 @@ def _side_by_side(
     from lyapforce.simulation import fastsim as _fastsim
 
     _fastsim.prepare(0)  # loaded here when cached on disk, so that the workers inherit it
+    simulated = _SIMULATED6 if problem.six_dof else _SIMULATED
     tasks: list[tuple[str, Callable[[list[str]], Any]]] = [
         ("simulations", lambda nt, sc=sc, ct=ct: _run_one(sim_problem, made, settings, robot, sc, ct))
-        for sc, ct in _SIMULATED
+        for sc, ct in simulated
     ]
+    nr = len(tasks)
     tasks.append(("beyond", lambda nt: _beyond_stage(problem, pb, made.gains, region, settings, kind,
                                                     made.certified)))
     tasks.append(("envelope", lambda nt: _envelope_stage(problem, made, settings, nt)))
     # Longest first, so that two processes finish together (envelope ~2 s, beyond ~1.5 s, runs ~0.5 s).
-    order = [4, 3, 0, 1, 2]
+    order = [nr + 1, nr, *range(nr)]
 
     def task(i: int) -> tuple[Any, list[str], float]:
         t0 = time.perf_counter()
@@ -905,16 +925,22 @@ def _side_by_side(
 
     done = dict(zip(order, fork_map(task, [(i,) for i in order]), strict=True))
     processes = fork_workers(len(order))
-    runs = tuple(done[i][0] for i in range(3))
-    timings = [("simulations", sum(done[i][2] for i in range(3))), ("beyond", done[3][2]),
-               ("envelope", done[4][2])]
-    notes = [n for i in range(5) for n in done[i][1]]
-    return runs, done[3][0], done[4][0], timings, notes, processes
+    runs = tuple(done[i][0] for i in range(nr))
+    timings = [("simulations", sum(done[i][2] for i in range(nr))), ("beyond", done[nr][2]),
+               ("envelope", done[nr + 1][2])]
+    notes = [n for i in range(nr + 2) for n in done[i][1]]
+    return runs, done[nr][0], done[nr + 1][0], timings, notes, processes
 
 
 def _run_one(problem: Problem, made: Design, settings: JobSettings, robot: Any, scenario: str,
              controller: str) -> Run:
-    """One of stage 5a's runs: the paper's law or full compensation in one scenario."""
+    """One of stage 5a's runs: the paper's law or full compensation in one scenario (a 6-DOF
+    problem: the 6-joint arm in contact under law (16), :func:`lyapforce.simulation.arm6.simulate_arm6`)."""
+    if problem.six_dof:
+        r6 = simulate_arm6(problem, made.gains, arm=robot, duration=settings.duration,
+                           sample_period=problem.simulation.sample_period)
+        return Run(summary=r6.summary, trace=trace_of6(r6, settings.trace_points),
+                   scope=simulation_scope(r6.summary.sample_period))
     res = simulate(problem, made.gains, controller=controller, scenario=scenario, rho=made.rho,
                    robot=robot, duration=settings.duration)
     scope = simulation_scope(res.summary.sample_period)
@@ -1013,7 +1039,13 @@ def run_job(
             notes.append("The check's verdict and the certificate's re-check disagree; the report trusts the re-check.")
         sim_problem = _simulation_problem(problem, notes)
         assert sim_problem.robot is not None  # _simulation_problem supplies one
-        robot = load_robot(sim_problem.robot)
+        if problem.six_dof:
+            from lyapforce.plant.operational import load_arm6
+
+            robot: Any = load_arm6(sim_problem.robot, sim_problem.pose_box().coordinates)
+            notes.append(SIX_DOF_RUNS_NOTE)
+        else:
+            robot = load_robot(sim_problem.robot)
         sim_branch = branch_simulated(sim_problem, robot)
         bar.stage("main job: region of certified gains")
         region = _timed(timings, "region", lambda: _region_stage(problem, pb, made.gains, settings))

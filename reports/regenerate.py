@@ -76,12 +76,8 @@ def main(argv: list[str]) -> int:
     examples = sorted((ROOT / "examples").glob("*.toml"))
     if argv:
         examples = [p for p in examples if p.stem in argv]
-    from lyapforce.spec import load_problem
 
     for path in examples:
-        if load_problem(path).six_dof:  # `lyapforce report` does not run 6-DOF problems yet
-            print(f"{_shown(path)}: skipped (reports of 6-DOF problems are not offered yet)", flush=True)
-            continue
         t0 = time.perf_counter()
         _, files = regenerate(path, REPORTS)
         print(f"{_shown(path)} -> {_shown(files.html)}, {_shown(files.pdf)} ({time.perf_counter() - t0:.1f} s)",

@@ -111,9 +111,6 @@ def test_regenerate_main_writes_every_example_into_the_reports_folder(tmp_path, 
     monkeypatch.setattr(script, "REPORTS", tmp_path)
     assert script.main([]) == 0
     for example in sorted((ROOT / "examples").glob("*.toml")):
-        if load_problem(example).six_dof:  # skipped by the script: no 6-DOF reports yet
-            assert not (tmp_path / f"{load_problem(example).name}.html").exists()
-            continue
         name = load_problem(example).name
         text = _text((tmp_path / f"{name}.html").read_text(encoding="utf-8"))
         assert f"Stability report: {name}" in text and "quick mode" not in text

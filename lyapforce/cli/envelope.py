@@ -28,8 +28,8 @@ from lyapforce.cli._common import (
     num,
     output_path,
     override_flags,
-    refuse_six_dof,
     rows_text,
+    six_dof_line,
 )
 from lyapforce.cli._shared import controller_overrides, resolve_gains
 
@@ -66,7 +66,6 @@ def envelope_command(
 
     output_path(plot, "--plot", (".png", ".svg"))
     loaded = flags.load(problem)
-    refuse_six_dof(loaded, "envelope")
     prob = controller_overrides(loaded, integral, integral_limit, contact_threshold, None)
     choice = resolve_gains(prob, flags, show_progress=False if quiet else None)
     env = envelope(prob, design=choice, confirm=not no_confirm, figure=plot is not None or json_out)
@@ -78,12 +77,18 @@ def envelope_command(
         out = env.to_dict()
         out["gain_source"] = choice.source
         out["certified"] = choice.certified
+        coords = getattr(choice.bounds.result, "coordinates", None)
+        if coords is not None:
+            from lyapforce.plant.bounds import six_dof_document
+
+            out["six_dof"] = six_dof_document(coords, choice.gains.kp)
         emit_json(out)
         return
     a = env.approach
     ks = env.k_max_sampled
     rows = [
         ("gains", design_gains_text(choice)),
+        *([("model", six)] if (six := six_dof_line(choice.bounds.result, choice.gains.kp)) else []),
         ("largest k, continuous loop", _limit(env.k_max_continuous, "N/m", "unbounded (stable at every k > 0)")),
         ("largest k, digital loop", _limit(ks.k_max, "N/m", ks.status.value)),
         ("  loop covered", env.k_max_sampled_scope()),

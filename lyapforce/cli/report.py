@@ -22,7 +22,6 @@ from lyapforce.cli._common import (
     guarded,
     output_path,
     override_flags,
-    refuse_six_dof,
     stage,
 )
 
@@ -104,7 +103,6 @@ def report_command(
         from lyapforce.job import run_job
 
     prob = flags.load(problem)
-    refuse_six_dof(prob, "report")
     if flags.gains():  # the flags replace the problem's [gains] (given gains: the report checks them)
         from dataclasses import replace
 

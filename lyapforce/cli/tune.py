@@ -28,7 +28,6 @@ from lyapforce.cli._common import (
     guarded,
     num,
     override_flags,
-    refuse_six_dof,
     rho_window_text,
     solver_lines,
     stage,
@@ -261,8 +260,6 @@ def tune_command(
         check_report_dir(report)
     problem_file = problem
     problem = flags.load(problem_file)
-    if report is not None:
-        refuse_six_dof(problem, "tune --report")
     if problem.gains is not None:
         # `tune` designs: a [gains] table is what it would replace (simulate, campaign and
         # report use the table's gains).

@@ -16,8 +16,9 @@ from lyapforce.analysis.conditions import ConditionResult, Margins
 from lyapforce.analysis.linear import LinearizedVerdict
 from lyapforce.analysis.stiffness import SampledStiffnessLimit
 from lyapforce.job import JobResult, envelope_scope_text, simulation_scope
-from lyapforce.plant.bounds import BoundsResult
+from lyapforce.plant.bounds import BoundsResult, six_dof_document
 from lyapforce.simulation.approach import ApproachCheck, ApproachLimit
+from lyapforce.simulation.arm6 import Arm6Summary
 from lyapforce.simulation.campaign import CampaignSummary
 from lyapforce.simulation.simulate import SimulationMetrics
 from lyapforce.spec import Gains, to_dict
@@ -44,13 +45,16 @@ def _scope_doc(scope: Scope | None) -> dict[str, Any] | None:
 def job_document(job: JobResult) -> dict[str, Any]:
     """The machine-readable job result written as ``report.json`` (schema: :func:`job_document_schema`).
 
-    Keys: ``schema_version``, ``problem`` (the problem as loaded), ``source``, ``command``,
+    Keys: ``schema_version``, ``dof`` (3, or 6 for the whole arm in x = (p, L·φ)), ``six_dof`` (a
+    6-DOF problem's coordinates, L, R₀, rotational stiffness k_P·L² and its line; null for 3),
+    ``problem`` (the problem as loaded), ``source``, ``command``,
     ``created``, ``quick``, ``bounds`` (:class:`lyapforce.plant.bounds.BoundsResult`: λ_m, λ_M, Φ in
     kg, kind, where each extreme occurs, and IK ``branches`` when the bounds have them),
     ``gains``, ``gain_source``, ``rho`` and ``rho_interval`` (1/s), ``verdict`` (``certified``,
     ``verdict``, ``scope`` — the theorem's), ``conditions``, ``margins``, ``certificate``,
     ``simulations`` (per run: scenario, controller, converged, lost_contact, the simulation's
-    ``metrics`` including ``peak_force`` in N, ``scope``, the IK ``branch`` it ran on),
+    ``metrics`` including ``peak_force`` in N, ``scope``, the IK ``branch`` it ran on, and
+    ``six_dof``, the 6-joint run's summary, or null),
     ``campaign`` (the campaign's summary, ``peak_force``, ``scope``, ``branch``; null when none ran), ``linearised`` (each beyond-the-paper
     result with its ``scope``), ``region_of_attraction`` (with its scope), ``envelope`` (the
     three numbers ``k_max_continuous``, ``k_max_sampled`` in N/m and ``approach_speed_max`` in
@@ -78,6 +82,8 @@ def job_document(job: JobResult) -> dict[str, Any]:
             "metrics": to_dict(r.metrics),
             "scope": _scope_doc(r.scope),
             "branch": job.simulation_branch,
+            # a 6-DOF run: the whole 6-joint arm's summary (orientation, 6-D equilibrium, engine)
+            "six_dof": to_dict(r.summary) if r.six_dof else None,
         }
         for r in job.runs
     ]
@@ -141,8 +147,13 @@ def job_document(job: JobResult) -> dict[str, Any]:
             "notes": list(e.notes),
             "scope": {**_scope_doc(job.envelope_scope), "text": envelope_scope_text(e, job.envelope_scope)},
         }
+    coords = getattr(d.bounds.result, "coordinates", None)
     doc = {
         "schema_version": DOCUMENT_VERSION,
+        "dof": 6 if coords is not None else 3,
+        # the coordinates x = (p, L·φ), L, R₀, the rotational stiffness k_P·L² and the line every
+        # 6-DOF output carries; null for the 3-coordinate model
+        "six_dof": None if coords is None else six_dof_document(coords, d.gains.kp),
         "problem": to_dict(job.problem),
         "source": job.source,
         "command": job.command,
@@ -186,7 +197,13 @@ def _type_schema(tp: Any) -> dict[str, Any]:
     origin = typing.get_origin(tp)
     if origin in (typing.Union, types.UnionType):
         args = [a for a in typing.get_args(tp) if a is not type(None)]
-        inner = _type_schema(args[0]) if len(args) == 1 else {}
+        if len(args) > 1:  # one of several shapes (e.g. a point of 3 or of 6 coordinates)
+            options = [_type_schema(a) for a in args]
+            if all(options):
+                nullable = len(args) < len(typing.get_args(tp))
+                return {"anyOf": options + ([{"type": "null"}] if nullable else [])}
+            return {}
+        inner = _type_schema(args[0])
         if "type" in inner:
             t = inner["type"]
             types_ = [*(t if isinstance(t, list) else [t])]
@@ -264,6 +281,7 @@ def job_document_schema() -> dict[str, Any]:
         "converged": {"type": "boolean"}, "lost_contact": {"type": "boolean"},
         "metrics": _dataclass_schema(SimulationMetrics), "scope": scope,
         "branch": {"type": ["string", "null"]},
+        "six_dof": {"anyOf": [_dataclass_schema(Arm6Summary), {"type": "null"}]},
     })
     campaign = obj({"summary": _dataclass_schema(CampaignSummary), "peak_force": num, "scope": scope,
                     "branch": {"type": ["string", "null"]}})
@@ -297,6 +315,9 @@ def job_document_schema() -> dict[str, Any]:
     })
     schema = obj({
         "schema_version": {"const": DOCUMENT_VERSION},
+        "dof": {"enum": [3, 6]},
+        "six_dof": {"anyOf": [{"type": "object", "required": ["text", "length_scale", "reference_orientation"]},
+                              {"type": "null"}]},
         "problem": {"type": "object"},
         "source": {"type": "string"},
         "command": {"type": "string"},

@@ -96,6 +96,10 @@ _ASCENT_ITERS = 30
 _REFINE_STARTS = 3
 
 
+#: A point of the 3-coordinate model or of the 6-joint arm (x = (p, L·φ), or its six joint angles).
+Point = tuple[float, float, float] | tuple[float, float, float, float, float, float]
+
+
 @dataclass(frozen=True)
 class Extremum:
     """Where an extreme value occurs.
@@ -105,20 +109,20 @@ class Extremum:
     value : float
         The raw value there (before any safety factor): kg for λ, kg for Φ (already times
         e_max), m/rad for σ_min(J).
-    x : (3,) tuple
-        Operational point in the base frame, m.
-    q : (3,) tuple
+    x : (3,) or (6,) tuple
+        Operational point in the base frame, m (a 6-DOF arm: x = (p, L·φ)).
+    q : (3,) or (6,) tuple
         Joint configuration, rad (or m).
-    direction : (3,) tuple, optional
+    direction : (3,) or (6,) tuple, optional
         For Φ: the unit error direction ``e/‖e‖`` attaining it.
     branch : str, optional
         The IK branch ``q`` lies on (:meth:`lyapforce.plant.robots.Robot.branch_of`).
     """
 
     value: float
-    x: Vec3
-    q: Vec3
-    direction: Vec3 | None = None
+    x: Point
+    q: Point
+    direction: Point | None = None
     branch: str | None = None
 
 

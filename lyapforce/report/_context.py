@@ -21,12 +21,14 @@ from lyapforce.report.wording import (
     POLYTOPIC_RATE_LABEL,
     RUN_METRICS,
     SCENARIO,
+    SIX_DOF_RUN_METRICS,
     block_description,
     campaign_sampled_text,
     design_texts,
     first_block,
     polytopic_status_text,
     simulation_branch_text,
+    six_dof_text,
     summary_groups,
     verdict_text,
 )
@@ -140,6 +142,22 @@ def _problem_rows(job: JobResult) -> dict[str, list[dict[str, str]]]:
         {"label": "position set point x_d", "value": f"{fmt_vec(p.task.position)} m"},
         {"label": "desired normal force f_dn", "value": f"{fmt(p.task.force)} N"},
     ]
+    if p.six_dof:
+        box = p.pose_box()
+        c = box.coordinates
+        ob = p.workspace.orientation_box if p.workspace is not None else None
+        out["Orientation (6-DOF: position and orientation)"] = [
+            {"label": "coordinates", "value": "x = (p, L·φ), R = exp([φ]×) R₀: p the tool frame's origin (m), "
+             "φ the rotation vector of R R₀ᵀ (rad)"},
+            {"label": "length scale L", "value": f"{fmt(c.length_scale)} m"},
+            {"label": "reference orientation R₀ (rotation vector)", "value": f"{fmt_vec(c.reference_orientation)} rad"},
+            {"label": "orientation box of φ", "value": "—" if ob is None else
+             ", ".join(f"[{fmt(lo)}, {fmt(hi)}]" for lo, hi in ob) + " rad"},
+            {"label": "orientation set point φ_d (relative to R₀)",
+             "value": f"{fmt_vec(p.task.orientation or (0.0, 0.0, 0.0))} rad"},
+            {"label": "rotational stiffness k_P·L² near φ = φ_d",
+             "value": f"{fmt(job.design.gains.kp * c.length_scale ** 2)} N·m/rad"},
+        ]
     out["Design and simulation"] = [
         {"label": "required robustness factor γ_min", "value": fmt(p.design.robustness_min)},
         {"label": "fixed ρ", "value": "chosen by the design" if p.design.rho is None else f"{fmt(p.design.rho)} 1/s"},
@@ -199,8 +217,15 @@ def _metric_table(runs: tuple[Run, ...]) -> dict[str, Any]:
         {"name": "converged to x∞, f_d", "unit": "", "cells": [fmt(run.converged) for run in runs]},
         {"name": "lost contact", "unit": "", "cells": [fmt(run.lost_contact) for run in runs]},
     ]
+    six = any(run.six_dof for run in runs)
     for attr, label, unit in RUN_METRICS:
+        if six and attr == "distance_to_equilibrium":
+            label = "distance to x∞ (12) in x = (p, L·φ)"
         rows.append({"name": label, "unit": unit, "cells": [fmt(getattr(run.metrics, attr)) for run in runs]})
+    if six:
+        for attr, label, unit in SIX_DOF_RUN_METRICS:
+            rows.append({"name": label, "unit": unit,
+                         "cells": [fmt(getattr(run.summary, attr)) if run.six_dof else "—" for run in runs]})
     return {"columns": columns, "rows": rows}
 
 
@@ -484,6 +509,7 @@ def _simulations(job: JobResult) -> dict[str, Any]:
         runs_by_scenario.setdefault(run.scenario, []).append(str(i))
     return {
         "table": _metric_table(job.runs),
+        "six_dof": any(r.six_dof for r in job.runs),
         "branch": simulation_branch_text(job) or "—",
         "scenarios": list(runs_by_scenario),
         "campaign": _campaign(job),
@@ -519,6 +545,7 @@ def build_context(job: JobResult) -> dict[str, Any]:
         "command": job.command,
         "certified": job.certified,
         "verdict": verdict,
+        "six_dof": six_dof_text(job) or None,
         "problem": [{"title": k, "rows": v} for k, v in _problem_rows(job).items()],
         "bounds": _bounds(job),
         "derivation": _derivation(job),

@@ -70,6 +70,15 @@ _SCENARIO_CAPTION = {
 }
 
 
+#: The caption of a 6-DOF run's figure (the whole 6-joint arm, x = (p, L·φ)).
+SIX_DOF_CAPTION = (
+    "{base}: the whole 6-joint arm, x = (p, L·φ). From top: normal contact force, normal error "
+    "nᵀ(p − p∞) of the tool frame's origin from the predicted equilibrium (12) (positive: beyond "
+    "it, into the surface), tangential position error, orientation error ‖φ − φ_d‖ (φ the rotation "
+    "vector of R R₀ᵀ), penetration nᵀ(p − x0) (contact while positive)."
+)
+
+
 def report_figures(job: JobResult) -> list[dict[str, str]]:
     """Every figure of a report, as SVG with its id and caption.
 
@@ -98,6 +107,9 @@ def report_figures(job: JobResult) -> list[dict[str, str]]:
     for sc in scenarios:
         runs = [r for r in job.runs if r.scenario == sc]
         base = _SCENARIO_CAPTION.get(sc, sc)
+        if any(r.six_dof for r in runs):
+            todo.append((sc, functools.partial(runs_figure, runs), SIX_DOF_CAPTION.format(base=base)))
+            continue
         caption = (
             f"{base}. From top: normal contact force, normal error nᵀ(x − x∞) from the predicted "
             "equilibrium x∞ (12) (positive: beyond x∞, into the surface), tangential position error, Lyapunov function V (29) with the "

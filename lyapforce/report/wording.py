@@ -34,6 +34,8 @@ __all__ = [
     "polytopic_status_text",
     "POLYTOPIC_RATE_LABEL",
     "verdict_text",
+    "six_dof_text",
+    "SIX_DOF_RUN_METRICS",
     "run_outcome",
     "run_label",
     "repair_command",
@@ -65,6 +67,12 @@ RUN_METRICS: tuple[tuple[str, str, str], ...] = (
     # "—" where V is not followed: not certified, full compensation, a sampled controller or
     # contact lost (SimulationMetrics.v_nonincreasing is None); the label says so.
     ("v_nonincreasing", "V (29) non-increasing once x_d is at rest (—: the proof does not cover the run)", ""),
+)
+
+#: (attribute of lyapforce.simulation.arm6.Arm6Summary, label, unit) a 6-DOF run adds to :data:`RUN_METRICS`.
+SIX_DOF_RUN_METRICS: tuple[tuple[str, str, str], ...] = (
+    ("position_error", "final position error ‖p − p∞‖", "m"),
+    ("orientation_error", "final orientation error ‖φ − φ_d‖", "rad"),
 )
 
 #: (attribute of lyapforce.simulation.campaign.CampaignSummary, label, unit) shown in reports.
@@ -192,8 +200,11 @@ POLYTOPIC_RATE_LABEL = {
 }
 
 
-def verdict_text(job: JobResult) -> str:
-    """The verdict line of the summary, with what it covers.
+def six_dof_text(job: JobResult) -> str:
+    """The "6-DOF: position and orientation, coordinates …" line of a 6-DOF job, else ``""``.
+
+    It is :func:`lyapforce.plant.bounds.six_dof_text` of the bounds' coordinates, with the
+    rotational stiffness k_P·L² of the job's gains.
 
     Parameters
     ----------
@@ -204,13 +215,35 @@ def verdict_text(job: JobResult) -> str:
     -------
     str
     """
+    coords = getattr(job.bounds.result, "coordinates", None)
+    if coords is None:
+        return ""
+    from lyapforce.plant.bounds import six_dof_text as _text
+
+    return _text(coords, job.design.gains.kp)
+
+
+def verdict_text(job: JobResult) -> str:
+    """The verdict line of the summary, with what it covers (and, for a 6-DOF problem, its coordinates).
+
+    Parameters
+    ----------
+    job : JobResult
+        The computed job.
+
+    Returns
+    -------
+    str
+    """
+    six = six_dof_text(job)
+    tail = f" {six}." if six else ""
     if job.certified:
         return (
             "CERTIFIED by the paper's theorem (conditions (41)–(43), re-checked) for the nonlinear "
             f"loop under the stated bounds ({job.bounds.kind}), while contact is permanent and "
-            "‖e‖ ≤ e_max."
+            f"‖e‖ ≤ e_max.{tail}"
         )
-    return "NOT CERTIFIED: the numeric certificate does not hold for these gains."
+    return f"NOT CERTIFIED: the numeric certificate does not hold for these gains.{tail}"
 
 
 def run_label(run: Run) -> str:
@@ -225,7 +258,8 @@ def run_label(run: Run) -> str:
     -------
     str
     """
-    return f"{SCENARIO.get(run.scenario, run.scenario)}, {CONTROLLER.get(run.controller, run.controller)}"
+    label = f"{SCENARIO.get(run.scenario, run.scenario)}, {CONTROLLER.get(run.controller, run.controller)}"
+    return f"{label}, whole 6-joint arm" if run.six_dof else label
 
 
 def _ratio(value: float | None, f_d: float) -> str:
@@ -261,6 +295,8 @@ def run_outcome(run: Run) -> str:
     f_d = run.trace.force_desired
     parts.append(f"peak force {fmt(m.peak_force)} N{_ratio(m.peak_force, f_d)}")
     parts.append(f"overshoot {fmt(m.force_overshoot)} N{_ratio(m.force_overshoot, f_d)}")
+    if run.six_dof:
+        parts.append(f"final orientation error ‖φ − φ_d‖ = {fmt(run.summary.orientation_error)} rad")
     return "; ".join(parts)
 
 
@@ -411,7 +447,8 @@ def summary_groups(job: JobResult) -> list[dict[str, Any]]:
     sims = [{"label": f"simulation: {run_label(run)}", "value": run_outcome(run)} for run in job.runs]
     branch = simulation_branch_text(job)
     if branch is not None and (job.runs or job.campaign is not None):
-        sims.insert(0, {"label": "IK branch the simulations and the campaign ran on", "value": branch})
+        what = "the simulations and the campaign" if job.campaign is not None else "the simulations"
+        sims.insert(0, {"label": f"IK branch {what} ran on", "value": branch})
     if job.campaign is not None:
         c = job.campaign
         sm = c.summary
@@ -474,12 +511,13 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
     -------
     dict
         ``{"headline": str, "ok": bool, "met": bool, "lines": [{"mark", "ok", "question",
-        "answer", "required"}]}``: ``ok`` when no line fails; ``met`` when no *required* line
+        "answer", "required"}], "model": str}`` (``model``: the 6-DOF line of
+        :func:`six_dof_text`, empty for the 3-coordinate model): ``ok`` when no line fails; ``met`` when no *required* line
         fails — the certificate, the stiffness range and the sample period of the problem, and
         the requirements it sets (an approach speed, ``design.max_force``). An answer to a
         question the problem asks nothing of (no set-point speed or force limit) is shown, and
         marked, but does not make the job "not met".
-        (at most 5 lines; with the headline and the reference, at most 8 printed lines).
+        (at most 5 lines; with the headline, the 6-DOF model line and the reference, at most 8 printed lines).
     """
     from lyapforce.gains.requirement import requirement_speed
 
@@ -579,7 +617,8 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
     else:
         headline = "NOT CERTIFIED"
     met = job.certified and not any(ln["required"] for ln in failed)
-    return {"headline": headline, "ok": job.certified and not failed, "met": met, "lines": lines}
+    return {"headline": headline, "ok": job.certified and not failed, "met": met, "lines": lines,
+            "model": six_dof_text(job)}
 
 
 def first_block_text(job: JobResult, report: str | None = None) -> list[str]:
@@ -599,6 +638,8 @@ def first_block_text(job: JobResult, report: str | None = None) -> list[str]:
     fb = first_block(job, plain=True)
     out = [f"verdict: {fb['headline']}"]
     out += [f"  {ln['mark']} {ln['question']}: {ln['answer']}" for ln in fb["lines"]]
+    if fb["model"]:
+        out.append(f"  model: {fb['model']}")
     where = f"{report}#covers" if report else "the report"
     out.append(f"  what each answer covers: \"{COVERS_SECTION}\" in {where}")
     return out

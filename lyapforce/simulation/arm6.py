@@ -51,6 +51,7 @@ from lyapforce.derivation.results import control_laws
 from lyapforce.errors import LyapforceError, SimulationError, SpecError
 from lyapforce.plant.operational import Arm6, load_arm6
 from lyapforce.runtime.options import merged_options
+from lyapforce.simulation.simulate import RunEnd, SimulationMetrics, run_metrics
 from lyapforce.spec import Gains, Problem
 
 __all__ = ["Arm6Summary", "Arm6Result", "simulate_arm6", "law16_operational", "equilibrium6",
@@ -165,6 +166,12 @@ class Arm6Summary:
         The convention, L, R₀ and the rotational stiffness k_P·L² (N·m/rad).
     engine : str
         ``"compiled"`` (:mod:`lyapforce.simulation.fastsim6`) or ``"python"``: which loop ran.
+    normal, point : list of float
+        The plane: its normal n_p and a point x0 of it, m.
+    metrics : SimulationMetrics, optional
+        The outcomes the 3-coordinate runs report (:func:`lyapforce.simulation.simulate.run_metrics`
+        on the kept samples): force error, overshoot, settling, peak force, contact losses, and
+        ``converged`` with ``distance_to_equilibrium`` in x = (p, L·φ); V(t) is not evaluated.
     """
 
     robot: str
@@ -193,6 +200,9 @@ class Arm6Summary:
     real_time_factor: float
     coordinates: dict[str, Any] = field(default_factory=dict)
     engine: str = "python"
+    normal: list[float] = field(default_factory=list)
+    point: list[float] = field(default_factory=list)
+    metrics: SimulationMetrics | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -321,7 +331,8 @@ def simulate_arm6(
     }
     common = dict(robot=arm.name, branch=str(branch), scenario="contact", controller="paper", integrator="rk4",
                   stiffness=task.k, sample_period=float(_opts.sample_period), step=h, x_inf=task.x_inf.tolist(),
-                  f_inf=task.f_inf.tolist(), phi_d=task.phi_d.tolist(), coordinates=c, engine=engine)
+                  f_inf=task.f_inf.tolist(), phi_d=task.phi_d.tolist(), coordinates=c, engine=engine,
+                  normal=task.n_p.tolist(), point=task.x0p.tolist())
     timing = dict(h=h, steps=n_steps, substeps=_opts.substeps, digital=digital, record_every=_opts.record_every)
     if engine == "compiled":
         from lyapforce.simulation import fastsim6
@@ -499,14 +510,22 @@ def _result(common: dict[str, Any], t: Array, q: Array, x: Array, f: Array, *, w
     x_final, f_final = x[-1], f[-1]
     phi_final = x_final[3:] / L
     simulated = float(t[-1])
+    fn = f[:, :3] @ task.n_p
+    delta = x[:, :3] @ task.n_p - float(task.n_p @ task.x0p)
+    dist = float(np.linalg.norm(x_final - x_inf))
+    nn = np.outer(task.n_p, task.n_p)
+    end = RunEnd(distance=dist, tangential=float(np.linalg.norm((np.eye(3) - nn) @ (task.x_d[:3] - x_final[:3]))),
+                 reason=f"joint speed above {_QD_MAX:g} rad/s or a non-finite state" if diverged else None,
+                 divergence_time=simulated if diverged else None)
+    metrics = run_metrics(t, fn, delta, f_dn=float(task.f_d[:3] @ task.n_p), end=end, t_event=0.0, t_still=None)
     summary = Arm6Summary(
         **common, duration=simulated, x_final=x_final.tolist(), f_final=f_final.tolist(),
         phi_final=phi_final.tolist(),
-        distance_to_equilibrium=float(np.linalg.norm(x_final - x_inf)),
+        distance_to_equilibrium=dist,
         position_error=float(np.linalg.norm(x_final[:3] - x_inf[:3])),
         orientation_error=float(np.linalg.norm(phi_final - phi_d)),
         final_force_error=float(np.linalg.norm(f_final - f_d)),
         max_penetration=float(max_pen), contact_losses=int(losses), diverged=bool(diverged),
-        wall_time=wall, real_time_factor=simulated / wall if wall > 0 else math.inf,
+        wall_time=wall, real_time_factor=simulated / wall if wall > 0 else math.inf, metrics=metrics,
     )
     return Arm6Result(summary=summary, t=t, q=q, x=x, f=f)

@@ -85,6 +85,8 @@ __all__ = [
     "tangent_basis",
     "lyapunov_values",
     "simulation_problem",
+    "run_metrics",
+    "RunEnd",
     "POINT_MODEL_NOTE",
     "SimulationOptions",
     "simulate",
@@ -1246,6 +1248,112 @@ def _loss_time(t: Array, in_contact: Array) -> float:
     return float(np.sum(dt[~in_contact[i0:-1]]))
 
 
+@dataclass(frozen=True)
+class RunEnd:
+    """How a run ended, for :func:`run_metrics`.
+
+    Parameters
+    ----------
+    distance : float
+        ``‖x(t_end) − x∞‖``, m (in the run's coordinates: x = (p, L·φ) for a 6-DOF arm).
+    tangential : float
+        ``‖(I − n nᵀ)(x_d − x(t_end))‖`` of the position, m.
+    reason : str, optional
+        Why the run was stopped as diverged (None: it was not).
+    divergence_time : float, optional
+        When, s.
+    """
+
+    distance: float
+    tangential: float
+    reason: str | None = None
+    divergence_time: float | None = None
+
+
+def run_metrics(
+    t: Array, fn: Array, delta: Array, *, f_dn: float, end: RunEnd, t_event: float, t_still: float | None,
+    V: Array | None = None, proof_may_apply: bool = False,
+) -> SimulationMetrics:
+    """The :class:`SimulationMetrics` of a run from its kept samples (the 3- and 6-coordinate arms).
+
+    Parameters
+    ----------
+    t : (N,) array
+        Sample times, s.
+    fn : (N,) array
+        Normal contact force ``nᵀ f``, N.
+    delta : (N,) array
+        Penetration ``nᵀ (x − x0)``, m (> 0: in contact).
+    f_dn : float
+        Desired normal force, N.
+    end : RunEnd
+        Where the run ended against x∞, and why it stopped if it diverged.
+    t_event : float
+        The last set-point change, s (the overshoot is measured from it).
+    t_still : float or None
+        When x_d stops moving (the end of a ramp), s; settling and V(t) are judged from it
+        (None: ``t_event``).
+    V : (N,) array, optional
+        V(t) of (29) (None: not computed).
+    proof_may_apply : bool
+        Continuous time and the paper's law: V(t) is judged non-increasing when, besides, the
+        run stays in contact from ``t_still`` on.
+
+    Returns
+    -------
+    SimulationMetrics
+    """
+    reason, distance = end.reason, end.distance
+    in_contact = delta > 0.0
+    after = t >= t_event - 1e-12
+    t_still = t_event if t_still is None else t_still
+    still = t >= t_still - 1e-12
+    err = np.abs(fn - f_dn)
+    band = max(tol.SETTLING_FORCE_RTOL * f_dn, tol.SETTLING_FORCE_ATOL)
+    outside = np.nonzero(still & (err > band))[0]
+    if reason is not None:
+        settling = None
+    elif outside.size == 0:
+        settling = 0.0
+    elif outside[-1] == len(t) - 1:
+        settling = None
+    else:
+        settling = float(t[outside[-1] + 1] - t_still)
+    ferr = float(err[-1])
+    v_nonincreasing = v_max_increase = None
+    Va = None if V is None else V[still]  # after a set-point change x_inf jumps (and moves with a ramp)
+    if Va is not None and Va.size > 1:
+        scale = max(float(np.max(np.abs(Va))), np.finfo(float).tiny)
+        v_max_increase = float(max(np.max(np.diff(Va)), 0.0) / scale)
+        if proof_may_apply and reason is None and bool(np.all(delta[still] >= -tol.CONTACT_DEPTH_ATOL)):
+            v_nonincreasing = v_max_increase <= tol.V_INCREASE_RTOL
+    diverged = reason is not None
+    converged = (
+        not diverged
+        and ferr <= tol.FINAL_FORCE_RTOL * max(f_dn, 1.0)
+        and distance <= tol.FINAL_POSITION_ATOL
+    )
+    return SimulationMetrics(
+        final_force_error=ferr,
+        final_force_rel_error=(ferr / f_dn) if f_dn > 0 else None,
+        final_tangential_error=end.tangential,
+        distance_to_equilibrium=distance,
+        force_overshoot=float(max(0.0, np.max(fn[after]) - f_dn)) if after.any() else 0.0,
+        settling_time=settling,
+        contact_losses=int(np.count_nonzero(in_contact[:-1] & ~in_contact[1:])),
+        max_penetration=float(max(0.0, np.max(delta))),
+        in_contact_at_end=bool(in_contact[-1]),
+        v_nonincreasing=v_nonincreasing,
+        v_max_increase=v_max_increase,
+        diverged=diverged,
+        divergence_reason=reason,
+        divergence_time=end.divergence_time,
+        converged=bool(converged),
+        peak_force=float(max(0.0, np.max(fn))),
+        contact_loss_time=_loss_time(t, in_contact),
+    )
+
+
 def _operational_inertia(robot: Robot, q: Array, J: Array) -> Array:
     """B = J^{-T} B_Q J^{-1}, eq. (3a), for a stack of configurations."""
     M = np.stack([robot.mass_matrix(qi) for qi in q])
@@ -1278,62 +1386,12 @@ def _assemble(
                             at=EquilibriumInputs(n, x0, k, x_d, f_dn))
 
     delta = x @ n - float(n @ x0)
-    fn = f @ n
-    in_contact = delta > 0.0
-    after = t >= t_event - 1e-12
-    t_still = t_event if t_still is None else t_still
-    still = t >= t_still - 1e-12
-    err = np.abs(fn - f_dn)
-    band = max(tol.SETTLING_FORCE_RTOL * f_dn, tol.SETTLING_FORCE_ATOL)
-    outside = np.nonzero(still & (err > band))[0]
-    if reason is not None:
-        settling = None
-    elif outside.size == 0:
-        settling = 0.0
-    elif outside[-1] == len(t) - 1:
-        settling = None
-    else:
-        settling = float(t[outside[-1] + 1] - t_still)
     nn = np.outer(n, n)
-    tangential = float(np.linalg.norm((np.eye(3) - nn) @ (x_d[-1] - x[-1])))
-    dist = float(np.linalg.norm(x[-1] - x_inf))
-    ferr = float(err[-1])
-    v_nonincreasing = v_max_increase = None
-    Va = None if V is None else V[still]  # after a set-point change x_inf jumps (and moves with a ramp)
-    if Va is not None and Va.size > 1:
-        scale = max(float(np.max(np.abs(Va))), np.finfo(float).tiny)
-        v_max_increase = float(max(np.max(np.diff(Va)), 0.0) / scale)
-        proof_applies = (
-            T == 0 and controller == "paper" and reason is None
-            and bool(np.all(delta[still] >= -tol.CONTACT_DEPTH_ATOL))
-        )
-        if proof_applies:
-            v_nonincreasing = v_max_increase <= tol.V_INCREASE_RTOL
-    diverged = reason is not None
-    converged = (
-        not diverged
-        and ferr <= tol.FINAL_FORCE_RTOL * max(f_dn, 1.0)
-        and dist <= tol.FINAL_POSITION_ATOL
-    )
-    metrics = SimulationMetrics(
-        final_force_error=ferr,
-        final_force_rel_error=(ferr / f_dn) if f_dn > 0 else None,
-        final_tangential_error=tangential,
-        distance_to_equilibrium=dist,
-        force_overshoot=float(max(0.0, np.max(fn[after]) - f_dn)) if after.any() else 0.0,
-        settling_time=settling,
-        contact_losses=int(np.count_nonzero(in_contact[:-1] & ~in_contact[1:])),
-        max_penetration=float(max(0.0, np.max(delta))),
-        in_contact_at_end=bool(in_contact[-1]),
-        v_nonincreasing=v_nonincreasing,
-        v_max_increase=v_max_increase,
-        diverged=diverged,
-        divergence_reason=reason,
-        divergence_time=rec.t_diverged,
-        converged=bool(converged),
-        peak_force=float(max(0.0, np.max(fn))),
-        contact_loss_time=_loss_time(t, in_contact),
-    )
+    end = RunEnd(distance=float(np.linalg.norm(x[-1] - x_inf)),
+                 tangential=float(np.linalg.norm((np.eye(3) - nn) @ (x_d[-1] - x[-1]))),
+                 reason=reason, divergence_time=rec.t_diverged)
+    metrics = run_metrics(t, f @ n, delta, f_dn=f_dn, end=end, t_event=t_event, t_still=t_still,
+                          V=V, proof_may_apply=(T == 0 and controller == "paper"))
     env = problem.environment
     summary = SimulationSummary(
         scenario=scenario,

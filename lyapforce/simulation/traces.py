@@ -11,6 +11,7 @@ import numpy as np  # noqa: E402
 __all__ = [
     "Trace",
     "trace_of",
+    "trace_of6",
 ]
 
 
@@ -49,6 +50,8 @@ class Trace:
     sample_period : float
         The controller period T of the run, s (0: continuous time, where V is the proof's
         function while in contact; for a digital loop it is drawn for reference only).
+    orientation_error : ndarray, optional
+        ‖φ − φ_d‖, rad, of a 6-DOF run (x = (p, L·φ)); None for the 3-coordinate arm.
     """
 
     t: np.ndarray
@@ -65,6 +68,7 @@ class Trace:
     divergence: str | None = None
     divergence_time: float | None = None
     sample_period: float = 0.0
+    orientation_error: np.ndarray | None = None
 
 
 def trace_of(result: Any, points: int | None = None) -> Trace:
@@ -111,4 +115,53 @@ def trace_of(result: Any, points: int | None = None) -> Trace:
         divergence=m.divergence_reason if m.diverged else None,
         divergence_time=m.divergence_time if m.diverged else None,
         sample_period=float(s.sample_period),
+    )
+
+
+def trace_of6(result: Any, points: int | None = None) -> Trace:
+    """The :class:`Trace` of a 6-DOF run (:class:`lyapforce.simulation.arm6.Arm6Result`).
+
+    The position part of x = (p, L·φ) gives the force, normal and tangential errors as for the
+    3-coordinate arm; ``orientation_error`` is ‖φ − φ_d‖; V(t) is not evaluated (None).
+
+    Parameters
+    ----------
+    result : Arm6Result
+        The run.
+    points : int, optional
+        Keep about this many evenly spaced samples (default: all).
+
+    Returns
+    -------
+    Trace
+    """
+    s = result.summary
+    t = np.asarray(result.t, dtype=float)
+    idx = np.arange(len(t)) if points is None else np.unique(
+        np.linspace(0, len(t) - 1, min(int(points), len(t))).round().astype(int)
+    )
+    x = np.asarray(result.x, dtype=float)[idx]
+    f = np.asarray(result.f, dtype=float)[idx, :3]
+    n, x0 = np.asarray(s.normal, dtype=float), np.asarray(s.point, dtype=float)
+    p, p_inf = x[:, :3], np.asarray(s.x_inf, dtype=float)[:3]
+    L = float(s.coordinates["length_scale"])
+    e = p - p_inf  # x∞ and x_d share their tangential part (12)
+    tangential = e - np.outer(e @ n, n)
+    pen = p @ n - float(n @ x0)
+    m = s.metrics
+    return Trace(
+        t=t[idx],
+        force=f @ n,
+        force_desired=float(np.asarray(s.f_inf, dtype=float)[:3] @ n),
+        normal_error=(p - p_inf) @ n,
+        tangential_error=np.linalg.norm(tangential, axis=1),
+        lyapunov=None,
+        in_contact=pen > 0.0,
+        penetration=pen,
+        controller=str(s.controller),
+        rho=None,
+        divergence=None if m is None or not m.diverged else m.divergence_reason,
+        divergence_time=None if m is None or not m.diverged else m.divergence_time,
+        sample_period=float(s.sample_period),
+        orientation_error=np.linalg.norm(x[:, 3:] / L - np.asarray(s.phi_d, dtype=float), axis=1),
     )

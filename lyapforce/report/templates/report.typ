@@ -85,6 +85,8 @@
 #for l in d.first_block.lines [
   - #l.mark *#l.question*: #l.answer
 ]
+#if d.first_block.model != "" [*model*: #d.first_block.model]
+
 #text(8.5pt, fill: luma(70))[What each answer covers: "What this covers", below.]
 == What this covers
 #d.verdict
@@ -107,6 +109,9 @@ acting on the arm in operational space (2) in contact with a frictionless elasti
 ]
 Predicted equilibrium (12)–(13): the force error vanishes, $f_infinity = f_d$, at the expense of a position error along $n$:
 #eqn("12", $ x_infinity = n f_(d n) / k + n n^T x_0 + (I - n n^T) x_d $)
+#if d.six_dof != none [In 6-D ($x = (p, L phi)$, $n = (n_p, 0)$) the same equilibrium holds for the
+position $p$ of the tool frame's origin, with $n_p$ for $n$, and the orientation settles at
+$phi_d$: $x_infinity = (p_infinity, L phi_d)$, $f_infinity = (f_(d n) n_p, 0)$ (the proof rebuilt at $m = 6$).]
 
 = Problem
 #for group in d.problem [
@@ -125,6 +130,7 @@ The conditions need only two facts about the arm: the largest eigenvalue $lambda
 operational-space inertia $B(x)$ (37) and the bound $Phi$ of its derivative along the error (28):
 #eqn("37", $ lambda_m I <= B(x) <= lambda_M I $)
 #eqn("28", $ norm(sum_(i=1)^3 e_i (partial B) / (partial x_i)) <= Phi $)
+#if d.six_dof != none [Here $B(x)$ is the 6×6 inertia of the whole arm and the sum in (28) runs over $i = 1 dots 6$: #d.six_dof. The "where: $x$" column gives $x = (p, L phi)$.]
 #table(
   columns: 6,
   ..th([bound], [value], [unit], [where: $x$ (m)], [where: $q$ (rad)], [IK branch]),
@@ -216,12 +222,15 @@ Verified: *#d.certificate.verified*.
 ]
 
 = Simulations
-The arm with the designed gains, contact force from the unilateral plane (8). The paper's law
-(16) is compared with the full-compensation parallel law (9)+(11).
+#if d.simulations.six_dof [The whole 6-joint arm with the designed gains under the paper's law (16)
+in $x = (p, L phi)$ (Pinocchio's dynamics), contact force from the unilateral plane (8) at the tool
+frame's origin. The full-compensation run, the unplanned-contact run and the campaign are not
+offered for the 6-joint arm yet.] else [The arm with the designed gains, contact force from the
+unilateral plane (8). The paper's law (16) is compared with the full-compensation parallel law (9)+(11).]
 
 #text(8.5pt, fill: luma(70))[Scope: #d.simulation_scope]
 
-IK branch of every run and of the campaign: #d.simulations.branch.
+IK branch of every run#if d.simulations.campaign != none [ and of the campaign]: #d.simulations.branch.
 #{
   let t = d.simulations.table
   table(

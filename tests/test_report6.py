@@ -1,0 +1,180 @@
+"""The main job and its report on a 6-DOF problem (issue 21): ``lyapforce tune PROBLEM --report DIR``
+on the whole 6-joint arm, x = (p, L·φ).
+
+One quick job on the example (``examples/ur5_6dof.toml``) is shared by the tests: its terminal
+output, report.json against the shipped schema and against the run it reports, the HTML and the
+PDF say "6-DOF: position and orientation, coordinates …" and show the orientation of the run.
+"""
+
+from __future__ import annotations
+
+import html as html_lib
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from lyapforce.cli import app
+
+runner = CliRunner()
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "ur5_6dof.toml"
+SIX = "6-DOF: position and orientation, coordinates x = (p, L·φ)"
+
+
+def _number(text: str) -> float:
+    """A report's number (``4.177 × 10⁻⁵``, ``−0.5``) as a float."""
+    sup = str.maketrans("⁰¹²³⁴⁵⁶⁷⁸⁹⁻", "0123456789-")
+    text = text.replace("−", "-").strip()
+    if "×" in text:
+        mant, exp = text.split("×")
+        return float(mant) * 10.0 ** int(exp.strip()[2:].translate(sup))
+    return float(text)
+
+
+@pytest.fixture(scope="module")
+def six_report(tmp_path_factory: pytest.TempPathFactory):  # noqa: ANN201
+    """``tune examples/ur5_6dof.toml --report DIR -q``, the job in quick mode: (result, DIR, job)."""
+    import lyapforce.cli.tune as tune_cli
+
+    out = tmp_path_factory.mktemp("six") / "rep"
+    real, jobs = tune_cli.write_tune_report, []
+
+    def quick(run, out_dir, **kw):  # noqa: ANN001, ANN202 - the job in quick mode (fast)
+        files, job = real(run, out_dir, **{**kw, "quick": True})
+        jobs.append(job)
+        return files, job
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(tune_cli, "write_tune_report", quick)
+    try:
+        res = runner.invoke(app, ["tune", str(EXAMPLE), "--report", str(out), "-q"])
+    finally:
+        mp.undo()
+    assert res.exit_code in (0, 1), res.output  # 1: an answer of the first block fails (not met)
+    (job,) = jobs
+    return res, out, job
+
+
+@pytest.mark.slow  # one quick main job on the 6-joint arm (about 40 s on two cores)
+def test_first_block_names_the_model_and_its_rotational_stiffness(six_report) -> None:  # noqa: ANN001
+    res, _, job = six_report
+    kp = job.design.gains.kp
+    lines = res.stdout.splitlines()
+    head = lines[: lines.index(next(s for s in lines if s.startswith("  what each answer covers")) ) + 1]
+    assert len(head) <= 8
+    model = next(s for s in head if s.startswith("  model: "))
+    assert SIX in model
+    assert "L = 0.1 m" in model and "R₀ = rotation vector (3.14159, 0, 0) rad" in model
+    m = re.search(r"k_P·L² = ([0-9.e+]+) N·m/rad", model)
+    assert m is not None and float(m.group(1)) == pytest.approx(kp * 0.1 ** 2, rel=1e-5)
+
+
+@pytest.mark.slow
+def test_report_json_is_six_dimensional_and_matches_its_schema(six_report) -> None:  # noqa: ANN001
+    import jsonschema
+
+    from lyapforce.export.report_json import SCHEMA_PATH
+
+    _, out, job = six_report
+    doc = json.loads((out / "report.json").read_text(encoding="utf-8"))
+    schema = json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))
+    jsonschema.validate(doc, schema, cls=jsonschema.Draft202012Validator)
+    assert doc["dof"] == 6
+    six = doc["six_dof"]
+    assert SIX in six["text"]
+    assert six["length_scale"] == 0.1
+    assert six["rotational_stiffness"] == pytest.approx(doc["gains"]["kp"] * 0.01, rel=1e-12)
+    (sim,) = doc["simulations"]  # the whole arm in contact under law (16)
+    assert (sim["scenario"], sim["controller"]) == ("contact", "paper")
+    s6 = sim["six_dof"]
+    assert len(s6["x_final"]) == len(s6["x_inf"]) == 6
+    # the reported distance to the 6-D equilibrium is ‖x_final − x∞‖ in x = (p, L·φ), and the
+    # orientation error ‖φ_final − φ_d‖: recomputed here from the run's own vectors
+    d = float(np.linalg.norm(np.subtract(s6["x_final"], s6["x_inf"])))
+    assert sim["metrics"]["distance_to_equilibrium"] == pytest.approx(d, rel=1e-12)
+    assert s6["orientation_error"] == pytest.approx(
+        float(np.linalg.norm(np.subtract(s6["phi_final"], s6["phi_d"]))), rel=1e-12)
+    # x∞'s last three coordinates are L·φ_d (12) in 6-D; f∞ = f_dn n with no moment
+    assert s6["x_inf"][3:] == pytest.approx([0.1 * v for v in s6["phi_d"]], abs=1e-15)
+    assert s6["f_inf"][3:] == [0.0, 0.0, 0.0]
+    assert doc["campaign"] is None
+    assert any("campaign are not offered for the 6-joint arm" in n for n in doc["notes"])
+    assert job.runs[0].six_dof
+
+
+@pytest.mark.slow
+def test_html_says_what_it_covers_in_six_dof(six_report) -> None:  # noqa: ANN001
+    _, out, job = six_report
+    page = html_lib.unescape((out / "report.html").read_text(encoding="utf-8"))
+    covers = page[page.index('id="covers"'):page.index('id="problem"')]
+    assert SIX in covers  # in the verdict of "What this covers"
+    assert 'id="six-dof-model"' in page
+    assert "Orientation (6-DOF: position and orientation)" in page
+    assert "sum in (28) runs over i = 1…6" in page
+    sims = page[page.index('<section id="simulations">'):page.index('<section id="region">')]
+    assert "The whole 6-joint arm" in sims
+    assert "and of the campaign" not in sims  # no campaign ran
+    assert "final orientation error ‖φ − φ_d‖" in sims
+    assert "orientation error ‖φ − φ_d‖ (φ the rotation vector of R R₀ᵀ)" in sims  # the caption
+    cell = re.search(r"final orientation error ‖φ − φ_d‖ \(rad\)</td><td class=\"num\">([^<]+)<", sims)
+    assert cell is not None
+    assert _number(cell.group(1)) == pytest.approx(job.runs[0].summary.orientation_error, rel=1e-3)
+
+
+@pytest.mark.slow
+def test_pdf_says_six_dof(six_report) -> None:  # noqa: ANN001
+    from pypdf import PdfReader
+
+    _, out, _ = six_report
+    text = " ".join(p.extract_text() for p in PdfReader(out / "report.pdf").pages)
+    text = re.sub(r"\s+", " ", text)
+    assert "6-DOF: position and orientation" in text
+    assert "whole 6-joint arm" in text
+
+
+@pytest.mark.slow
+def test_the_run_figure_draws_the_orientation_error(six_report) -> None:  # noqa: ANN001
+    from lyapforce.report.figures import runs_figure
+
+    _, _, job = six_report
+    (run,) = job.runs
+    fig = runs_figure([run])
+    ax = fig.axes[3]
+    assert ax.get_ylabel() == "orientation\nerror (mrad)"
+    (line,) = ax.get_lines()
+    np.testing.assert_allclose(line.get_ydata(), 1e3 * run.trace.orientation_error, rtol=0, atol=0)
+    # and it is the orientation of the run: ‖φ − φ_d‖ from x = (p, L·φ) at the trace's first sample
+    assert run.trace.orientation_error[0] == pytest.approx(
+        math.hypot(0.03, -0.02, 0.02), rel=1e-9)  # the run starts at φ_d + the default offset
+
+
+def test_trace_of6_against_the_run_arrays() -> None:
+    """The 6-DOF trace from an independent evaluation of the run's arrays (a short Python run)."""
+    from lyapforce.simulation.arm6 import simulate_arm6
+    from lyapforce.simulation.traces import trace_of6
+    from lyapforce.spec import Gains, load_problem
+
+    p = load_problem(EXAMPLE)
+    r = simulate_arm6(p, Gains(2000.0, 200.0, 1.0, 5.0), duration=0.05, engine="python", record_every=1)
+    tr = trace_of6(r)
+    n, x0 = np.asarray(p.environment.n), np.asarray(p.environment.x0)
+    p_ = r.x[:, :3]
+    pen = p_ @ n - n @ x0
+    np.testing.assert_allclose(tr.penetration, pen, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(tr.force, r.f[:, :3] @ n, rtol=0, atol=1e-12)
+    x_inf = np.asarray(r.summary.x_inf)
+    np.testing.assert_allclose(tr.normal_error, (p_ - x_inf[:3]) @ n, rtol=0, atol=1e-15)
+    e = p_ - x_inf[:3]
+    np.testing.assert_allclose(tr.tangential_error, np.linalg.norm(e - np.outer(e @ n, n), axis=1), atol=1e-15)
+    np.testing.assert_allclose(tr.orientation_error,
+                               np.linalg.norm(r.x[:, 3:] / 0.1 - np.asarray(r.summary.phi_d), axis=1), atol=1e-15)
+    m = r.summary.metrics
+    assert m is not None
+    assert m.peak_force == pytest.approx(max(0.0, float(np.max(r.f[:, :3] @ n))), rel=1e-15)
+    assert m.max_penetration == pytest.approx(max(0.0, float(np.max(pen))), rel=1e-15)
+    assert m.distance_to_equilibrium == r.summary.distance_to_equilibrium
+    assert m.v_nonincreasing is None  # V(t) is not evaluated for the 6-joint arm
