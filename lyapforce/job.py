@@ -880,14 +880,15 @@ class SideBySide:
 
 
 _SIMULATED = (("contact", "paper"), ("contact", "full"), ("unplanned", "paper"))
-#: The runs of a 6-DOF problem: the whole 6-joint arm in contact under law (16).
-_SIMULATED6 = (("contact", "paper"),)
+#: The runs of a 6-DOF problem: the whole 6-joint arm in contact under law (16) and under full
+#: compensation (9)+(11).
+_SIMULATED6 = (("contact", "paper"), ("contact", "full"))
 
 #: Said in a 6-DOF report: what its simulations and campaign do not cover yet.
 SIX_DOF_RUNS_NOTE = (
-    "6-DOF problem: the whole 6-joint arm is simulated in contact under the paper's law (16) in "
-    "x = (p, L·φ); the full-compensation run, the unplanned-contact run and the campaign are not "
-    "offered for the 6-joint arm yet (they are made for the 3-coordinate model)."
+    "6-DOF problem: the whole 6-joint arm is simulated in contact under the paper's law (16) and "
+    "under full compensation (9)+(11) in x = (p, L·φ); the unplanned-contact run and the campaign "
+    "are not offered for the 6-joint arm yet (they are made for the 3-coordinate model)."
 )
 
 
@@ -935,10 +936,10 @@ def _side_by_side(
 def _run_one(problem: Problem, made: Design, settings: JobSettings, robot: Any, scenario: str,
              controller: str) -> Run:
     """One of stage 5a's runs: the paper's law or full compensation in one scenario (a 6-DOF
-    problem: the 6-joint arm in contact under law (16), :func:`lyapforce.simulation.arm6.simulate_arm6`)."""
+    problem: the 6-joint arm in contact, :func:`lyapforce.simulation.arm6.simulate_arm6`)."""
     if problem.six_dof:
         r6 = simulate_arm6(problem, made.gains, arm=robot, duration=settings.duration,
-                           sample_period=problem.simulation.sample_period)
+                           sample_period=problem.simulation.sample_period, controller=controller)
         return Run(summary=r6.summary, trace=trace_of6(r6, settings.trace_points),
                    scope=simulation_scope(r6.summary.sample_period))
     res = simulate(problem, made.gains, controller=controller, scenario=scenario, rho=made.rho,

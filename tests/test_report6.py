@@ -88,8 +88,10 @@ def test_report_json_is_six_dimensional_and_matches_its_schema(six_report) -> No
     assert SIX in six["text"]
     assert six["length_scale"] == 0.1
     assert six["rotational_stiffness"] == pytest.approx(doc["gains"]["kp"] * 0.01, rel=1e-12)
-    (sim,) = doc["simulations"]  # the whole arm in contact under law (16)
-    assert (sim["scenario"], sim["controller"]) == ("contact", "paper")
+    # the whole arm in contact under law (16) and under full compensation (9)+(11)
+    assert [(s["scenario"], s["controller"]) for s in doc["simulations"]] == [("contact", "paper"), ("contact", "full")]
+    assert doc["simulations"][1]["six_dof"]["desired_mass"] > 0
+    sim = doc["simulations"][0]
     s6 = sim["six_dof"]
     assert len(s6["x_final"]) == len(s6["x_inf"]) == 6
     # the reported distance to the 6-D equilibrium is ‖x_final − x∞‖ in x = (p, L·φ), and the
@@ -102,7 +104,8 @@ def test_report_json_is_six_dimensional_and_matches_its_schema(six_report) -> No
     assert s6["x_inf"][3:] == pytest.approx([0.1 * v for v in s6["phi_d"]], abs=1e-15)
     assert s6["f_inf"][3:] == [0.0, 0.0, 0.0]
     assert doc["campaign"] is None
-    assert any("campaign are not offered for the 6-joint arm" in n for n in doc["notes"])
+    assert any("the unplanned-contact run and the campaign are not offered for the 6-joint arm" in n
+               for n in doc["notes"])
     assert job.runs[0].six_dof
 
 
@@ -120,9 +123,10 @@ def test_html_says_what_it_covers_in_six_dof(six_report) -> None:  # noqa: ANN00
     assert "and of the campaign" not in sims  # no campaign ran
     assert "final orientation error ‖φ − φ_d‖" in sims
     assert "orientation error ‖φ − φ_d‖ (φ the rotation vector of R R₀ᵀ)" in sims  # the caption
-    cell = re.search(r"final orientation error ‖φ − φ_d‖ \(rad\)</td><td class=\"num\">([^<]+)<", sims)
+    cell = re.search(r"final orientation error ‖φ − φ_d‖ \(rad\)</td><td class=\"num\">([^<]+)</td><td class=\"num\">([^<]+)<", sims)
     assert cell is not None
-    assert _number(cell.group(1)) == pytest.approx(job.runs[0].summary.orientation_error, rel=1e-3)
+    for i, r in enumerate(job.runs):  # one column per run
+        assert _number(cell.group(i + 1)) == pytest.approx(r.summary.orientation_error, rel=1e-3)
 
 
 @pytest.mark.slow
@@ -141,12 +145,16 @@ def test_the_run_figure_draws_the_orientation_error(six_report) -> None:  # noqa
     from lyapforce.report.figures import runs_figure
 
     _, _, job = six_report
-    (run,) = job.runs
-    fig = runs_figure([run])
+    runs = list(job.runs)
+    assert [r.controller for r in runs] == ["paper", "full"]
+    fig = runs_figure(runs)  # the report's contact figure: both laws overlaid
     ax = fig.axes[3]
     assert ax.get_ylabel() == "orientation\nerror (mrad)"
-    (line,) = ax.get_lines()
-    np.testing.assert_allclose(line.get_ydata(), 1e3 * run.trace.orientation_error, rtol=0, atol=0)
+    lines = ax.get_lines()
+    assert len(lines) == 2
+    for line, r in zip(lines, runs, strict=True):
+        np.testing.assert_allclose(line.get_ydata(), 1e3 * r.trace.orientation_error, rtol=0, atol=0)
+    run = runs[0]
     # and it is the orientation of the run: ‖φ − φ_d‖ from x = (p, L·φ) at the trace's first sample
     assert run.trace.orientation_error[0] == pytest.approx(
         math.hypot(0.03, -0.02, 0.02), rel=1e-9)  # the run starts at φ_d + the default offset

@@ -124,3 +124,57 @@ def test_simulate_cli_json_on_the_six_dof_problem() -> None:
     assert r.exit_code == 0, r.output
     assert "6-DOF: position and orientation, coordinates x = (p, L·φ)" in r.output
     assert "k_P·L² = 50 N·m/rad" in r.output and "real-time factor" in r.output
+
+
+# ------------------------------------------------------------------ full compensation (9)+(11) at m = 6
+def test_jacobian_x_dot_qd_against_finite_differences() -> None:
+    """J̇_x q̇ of Arm6 against a central difference of J_x along q̇ (rtol 1e-7: the difference's error)."""
+    from lyapforce.plant.operational import load_arm6
+
+    p = load_problem(EXAMPLE)
+    arm = load_arm6(p.robot, p.pose_box().coordinates)
+    q = arm.ik(p.pose_box().x_of((0.4, 0.0, 0.15), (0.05, -0.03, 0.02)))
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        qd = rng.normal(size=6)
+        eps = 1e-6
+        fd = (arm.jacobian_x(q + eps * qd) - arm.jacobian_x(q - eps * qd)) / (2 * eps) @ qd
+        got = arm.jacobian_x_dot_qd(q, qd)
+        np.testing.assert_allclose(got, fd, rtol=0, atol=1e-7 * np.max(np.abs(fd)))
+
+
+def test_full_compensation_makes_the_free_coordinates_a_linear_mass_spring_damper() -> None:
+    """Under (9)+(11) the arm obeys m_d ẍ = ũ (10): along the plane and in orientation no force
+    acts (f and f_d lie along n, so w stays 0 there), so each such coordinate follows
+    m_d ë + k_D ė + k_P e = 0 from rest. Its closed-form solution (the 2×2 matrix exponential,
+    evaluated here) against the simulated run of the whole 6-joint arm (atol 1e-7 of the start)."""
+    from scipy.linalg import expm
+
+    p = load_problem(EXAMPLE)
+    m_d = 40.0
+    r = simulate_arm6(p, GAINS, duration=0.4, controller="full", desired_mass=m_d, record_every=1,
+                      engine="python")
+    s = r.summary
+    assert s.controller == "full" and s.desired_mass == m_d and s.engine == "python"
+    A = np.array([[0.0, 1.0], [-GAINS.kp / m_d, -GAINS.kd / m_d]])
+    x_d = np.asarray(s.x_inf)  # x_d's tangential and orientation coordinates are x∞'s (12)
+    e0 = r.x[0] - x_d
+    n = np.asarray(s.normal)
+    t1 = np.cross(n, [1.0, 0.0, 0.0])
+    t1 /= np.linalg.norm(t1)  # the tangential direction of the start offset (arm6._task6)
+    free = {"tangential": (r.x[:, :3] - x_d[:3]) @ t1, **{f"L·φ_{i + 1}": r.x[:, 3 + i] - x_d[3 + i] for i in range(3)}}
+    starts = {"tangential": float(e0[:3] @ t1), **{f"L·φ_{i + 1}": float(e0[3 + i]) for i in range(3)}}
+    for name, e in free.items():
+        want = np.array([(expm(A * t) @ [starts[name], 0.0])[0] for t in r.t])
+        assert abs(starts[name]) > 1e-4, name  # the run starts off in this coordinate (not vacuous)
+        np.testing.assert_allclose(e, want, rtol=0, atol=1e-7 * abs(starts[name]), err_msg=name)
+
+
+def test_full_compensation_refuses_the_compiled_core_and_bad_mass() -> None:
+    p = load_problem(EXAMPLE)
+    with pytest.raises(SpecError, match="engine"):
+        simulate_arm6(p, GAINS, duration=0.01, controller="full", engine="compiled")
+    with pytest.raises(SpecError, match="desired_mass"):
+        simulate_arm6(p, GAINS, duration=0.01, controller="full", desired_mass=-1.0)
+    with pytest.raises(SpecError, match="controller"):
+        simulate_arm6(p, GAINS, duration=0.01, controller="impedance")

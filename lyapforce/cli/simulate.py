@@ -251,13 +251,14 @@ def simulate_command(
     prob = controller_overrides(flags.load(problem), integral, integral_limit, contact_threshold,
                                 approach_speed_limit)
     if prob.six_dof:  # [six-dof] hook: the whole 6-joint arm (lyapforce.simulation.arm6)
-        given = {"--controller": controller != "paper", "--scenario": scenario != "contact",
+        given = {"--scenario": scenario != "contact",
                  "--integrator": integrator != "rk4", "--noise": noise is not None,
                  "--cutoff-hz": cutoff_hz is not None, "--filter-order": filter_order is not None,
-                 "--delay-samples": delay_samples is not None, "--plot": plot is not None,
-                 "--stiffness": stiffness is not None}
-        _simulate_six_dof(prob, flags, [k for k, v in given.items() if v], duration, sample_period,
-                          json_out, quiet)
+                 "--delay-samples": delay_samples is not None}
+        if stiffness is not None:
+            prob = with_stiffness(prob, stiffness)
+        _simulate_six_dof(prob, flags, [k for k, v in given.items() if v],
+                          _SixDofRun(controller, duration, sample_period, plot), json_out, quiet)
         return
     if stiffness is not None:
         prob = with_stiffness(prob, stiffness)
@@ -336,17 +337,28 @@ def with_stiffness(problem: Any, k: float) -> Any:
     return dataclasses.replace(problem, environment=dataclasses.replace(env, stiffness=float(k)))
 
 
-def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], duration: float | None,
-                      sample_period: float | None, json_out: bool, quiet: bool) -> None:
+@dataclass(frozen=True)
+class _SixDofRun:
+    """The flags of a 6-DOF run: ``--controller``, ``--duration``, ``--sample-period``, ``--plot``."""
+
+    controller: str
+    duration: float | None
+    sample_period: float | None
+    plot: Path | None
+
+
+def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: _SixDofRun,
+                      json_out: bool, quiet: bool) -> None:
     """``simulate`` on a 6-DOF problem: the contact run of :func:`lyapforce.simulation.arm6.simulate_arm6`."""
     from lyapforce.cli._common import fail, six_dof_line
     from lyapforce.simulation.arm6 import simulate_arm6
     from lyapforce.spec import positive_number
 
+    duration, sample_period, controller = run.duration, run.sample_period, run.controller
     if refused:
         fail(f"{', '.join(refused)}: not offered for a 6-DOF problem yet (the 6-joint simulation runs the "
-             "paper's law (16), the contact scenario, RK4, with no sensor model); drop "
-             f"{'it' if len(refused) == 1 else 'them'}.")
+             "paper's law (16) or full compensation (9)+(11), the contact scenario, RK4, with no sensor "
+             f"model); drop {'it' if len(refused) == 1 else 'them'}.")
     if duration is not None:
         duration = positive_number("--duration", duration, unit="s")
     T = prob.simulation.sample_period if sample_period is None else sample_period
@@ -357,8 +369,15 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], durat
         typer.echo(f"note: the gains were checked at the problem's T = {num(prob.simulation.sample_period)} s; "
                    f"this run holds the law's torque over T = {num(T)} s (zero-order hold, ideal sensor).",
                    err=True)
-    with stage("simulate: 6-DOF contact run, paper controller", quiet):
-        res = simulate_arm6(prob, choice.gains, duration=duration, sample_period=T, substeps=1)
+    with stage(f"simulate: 6-DOF contact run, {controller} controller", quiet):
+        res = simulate_arm6(prob, choice.gains, duration=duration, sample_period=T, substeps=1,
+                            controller=controller)
+    if run.plot is not None:
+        from lyapforce.presentation.plots import save_figure, simulation_figure
+        from lyapforce.simulation.traces import trace_of6
+
+        save_figure(simulation_figure([trace_of6(res)], title=f"6-DOF contact run, {controller} controller"),
+                    run.plot)
     line = six_dof_line(choice.bounds.result, choice.gains.kp)
     if json_out:
         out = {**design_json(choice), **res.to_dict(), "coordinates_text": line}
@@ -368,7 +387,8 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], durat
         return
     s = res.summary
     typer.echo("\n".join([
-        f"contact scenario, paper controller (16), robot {s.robot} (six joints, branch {s.branch}), "
+        f"contact scenario, {'paper controller (16)' if s.controller == 'paper' else 'full compensation (9)+(11)'}, "
+        f"robot {s.robot} (six joints, branch {s.branch}), "
         f"k = {num(s.stiffness)} N/m, T = {num(s.sample_period)} s (rk4, step {num(s.step)} s)",
         line,
         f"gains: {design_gains_text(choice)}; ρ = {num(choice.rho, '1/s')}",
@@ -389,6 +409,8 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], durat
     ]))
     if choice.note:
         typer.echo(f"note: {choice.note}")
+    if run.plot is not None and not quiet:
+        typer.echo(f"figure written to {run.plot}")
 
 
 def register(app: typer.Typer) -> None:

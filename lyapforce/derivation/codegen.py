@@ -56,7 +56,7 @@ __all__ = [
 #: ``x[i]``; ``J`` and ``B_Q`` are 3x3, read as ``J[i][j]`` (a numpy array or nested lists).
 #: ``T`` is the sample period (s), ``g`` the gravity term g(x) in operational space. The torque
 #: laws return the joint torque as a tuple of 3 floats; the laws of :data:`COMPONENT_LAWS`
-#: return one component (u_i of (16); the force integral after one sample period).
+#: return one component (u_i of (16); the force integral after one sample period; ũ_i of (11)).
 LAW_TABLE: dict[str, tuple[str, str, tuple[str, ...]]] = {
     "paper": ("tau_16", "joint torque of the law (16), J^T (u - g) + g_Q",
               ("kp", "kd", "kf", "ki", "x", "xdot", "x_d", "f_d", "f", "w", "J", "g_Q")),
@@ -66,13 +66,15 @@ LAW_TABLE: dict[str, tuple[str, str, tuple[str, ...]]] = {
                   ("kp", "kd", "kf", "ki", "x", "xdot", "x_d", "f_d", "f", "w", "g")),
     "integral": ("integral_16", "digital update of the force integral of (16), w_i + T (f_d,i - f_i)",
                  ("T", "w", "f_d", "f")),
+    "input": ("law_11", "ũ_i of the input (11) of full compensation, one component (arguments scalars or arrays)",
+              ("kp", "kd", "kf", "ki", "x", "xdot", "x_d", "f_d", "f", "w")),
 }
 
 #: The laws of :data:`LAW_TABLE` written per component: their vector parameters are one
 #: component (a float, or a numpy array of them: the functions broadcast), checked by
 #: :func:`law_component` to act component by component (scalar gains), so the same function
 #: serves m = 3, m = 6 and vectorised runs.
-COMPONENT_LAWS: tuple[str, ...] = ("component", "integral")
+COMPONENT_LAWS: tuple[str, ...] = ("component", "integral", "input")
 
 #: Scalar (non-component) parameters of the laws.
 _LAW_SCALARS: tuple[str, ...] = ("kp", "kd", "kf", "ki", "m_d", "T")

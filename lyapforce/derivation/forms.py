@@ -453,8 +453,12 @@ class ControlLaws:
         ``w + T (f_d − f)`` per component (the rectangle rule over a sample period T, step 5 of
         :mod:`lyapforce.analysis.digital_loop`), on floats or arrays; the variants gate or
         clamp around it.
+    input : callable
+        ``input(kp, kd, kf, ki, x, xdot, x_d, f_d, f, w) -> ũ_i``: one component of the input ũ
+        of (11) (the law (16) without gravity compensation and force feed-forward), on floats or
+        arrays: the 6-joint arm's full compensation (9)+(11) calls it.
     parameters : dict of str to tuple of str
-        ``"paper"``, ``"full"``, ``"component"``, ``"integral"`` -> the parameter names in call order (see
+        ``"paper"``, ``"full"``, ``"component"``, ``"integral"``, ``"input"`` -> the parameter names in call order (see
         :data:`lyapforce.derivation.codegen.LAW_TABLE`: vectors are sequences of 3 floats, ``J`` and
         ``B_Q`` 3x3, read as ``J[i][j]``). Each function returns a tuple of 3 floats, N m.
     source_hash : str
@@ -467,6 +471,7 @@ class ControlLaws:
     full: Callable[..., tuple[float, float, float]]
     component: Callable[..., Any]
     integral: Callable[..., Any]
+    input: Callable[..., Any]
     parameters: dict[str, tuple[str, ...]]
     source_hash: str
     source: str = "derived"

@@ -78,7 +78,7 @@ def control_laws() -> ControlLaws:
         (laws, digest), source = derived_laws(), "derived"
     return ControlLaws(
         paper=laws["paper"][2], full=laws["full"][2], component=laws["component"][2],
-        integral=laws["integral"][2],
+        integral=laws["integral"][2], input=laws["input"][2],
         parameters={key: tuple(params) for key, (_, params, _) in laws.items()},
         source_hash=digest, source=source,
     )

@@ -353,6 +353,38 @@ class Arm6:
         pin.updateFramePlacement(self.model, self.data, self.frame_id)
         return np.array(pin.getFrameJacobianTimeVariation(self.model, self.data, self.frame_id, self._lwa))
 
+    def jacobian_x_dot_qd(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """``J̇_x q̇``, m/s²: the part of ``ẍ = J_x q̈ + J̇_x q̇`` that is not ``J_x q̈``.
+
+        With ``J_x = T(x)⁻¹ J``: ``J̇_x q̇ = T⁻¹ J̇ q̇ + (d/dt T⁻¹) J q̇``, where ``d/dt T⁻¹ =
+        blockdiag(0, L Σ_j ∂(J_l⁻¹)/∂φ_j φ̇_j)`` and ``φ̇ = (J_x q̇)[3:] / L`` (the derivative of
+        ``J_l⁻¹`` by central differences of its closed form, as for ∂B/∂x).
+
+        Parameters
+        ----------
+        q, qd : (6,) array
+            Joint angles (rad) and speeds (rad/s).
+
+        Returns
+        -------
+        (6,) ndarray
+        """
+        q, qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+        J = self.jacobian(q)
+        x = self.x_of_pose(self.data.oMf[self.frame_id].translation, self.data.oMf[self.frame_id].rotation)
+        Tinv = self.T_inv(x)
+        nu = J @ qd
+        phid = (Tinv @ nu)[3:] / self.L
+        out = Tinv @ (self.jacobian_dot(q, qd) @ qd)
+        d = self._dTinv_dphi(x[3:] / self.L)
+        out[3:] += self.L * np.einsum("jab,j,b->a", d, phid, nu[3:])
+        return out
+
+    def nonlinear_effects(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """``b_Q = C_Q(q, q̇) q̇ + g_Q(q)``, N·m (Pinocchio's ``nonLinearEffects``)."""
+        return np.array(_pin().nonLinearEffects(self.model, self.data, np.asarray(q, dtype=float),
+                                                np.asarray(qd, dtype=float)))
+
     def operational(self, q: np.ndarray) -> OperationalState6:
         """``x``, ``B``, ``Λ``, ``g``, ``J``, ``J_x``, ``T`` and σ_min(J_x) at ``q``.
 

@@ -54,7 +54,7 @@ from lyapforce.runtime.options import merged_options
 from lyapforce.simulation.simulate import RunEnd, SimulationMetrics, run_metrics
 from lyapforce.spec import Gains, Problem
 
-__all__ = ["Arm6Summary", "Arm6Result", "simulate_arm6", "law16_operational", "equilibrium6",
+__all__ = ["Arm6Summary", "Arm6Result", "simulate_arm6", "law16_operational", "equilibrium6", "CONTROLLERS6",
            "DEFAULT_STEP", "DEFAULT_TANGENTIAL_OFFSET", "DEFAULT_ORIENTATION_OFFSET"]
 
 #: RK4 step of a continuous-time run, s (1 kHz).
@@ -63,6 +63,8 @@ DEFAULT_STEP = 1.0e-3
 DEFAULT_TANGENTIAL_OFFSET = 0.01
 #: Start of the contact run: φ − φ_d, rad (so that the run shows the orientation regulated to φ_d).
 DEFAULT_ORIENTATION_OFFSET = (0.03, -0.02, 0.02)
+#: The laws a 6-joint run can apply: the paper's (16) and full compensation (9)+(11).
+CONTROLLERS6 = ("paper", "full")
 #: Largest joint speed before a run is called diverged, rad/s.
 _QD_MAX = 1.0e3
 
@@ -129,7 +131,7 @@ class Arm6Summary:
     robot, branch : str
         The arm and its IK branch at the start.
     scenario, controller, integrator : str
-        ``"contact"``, ``"paper"`` (law (16)), ``"rk4"``.
+        ``"contact"``, ``"paper"`` (law (16)) or ``"full"`` (full compensation (9)+(11)), ``"rk4"``.
     stiffness : float
         k, N/m.
     sample_period : float
@@ -168,6 +170,8 @@ class Arm6Summary:
         ``"compiled"`` (:mod:`lyapforce.simulation.fastsim6`) or ``"python"``: which loop ran.
     normal, point : list of float
         The plane: its normal n_p and a point x0 of it, m.
+    desired_mass : float, optional
+        m_d of a full-compensation run, kg (None for the law (16)).
     metrics : SimulationMetrics, optional
         The outcomes the 3-coordinate runs report (:func:`lyapforce.simulation.simulate.run_metrics`
         on the kept samples): force error, overshoot, settling, peak force, contact losses, and
@@ -203,6 +207,7 @@ class Arm6Summary:
     normal: list[float] = field(default_factory=list)
     point: list[float] = field(default_factory=list)
     metrics: SimulationMetrics | None = None
+    desired_mass: float | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -244,6 +249,13 @@ class Arm6RunOptions:
         rad.
     record_every : int
         Keep every this many steps in the trajectories.
+    controller : {"paper", "full"}
+        ``paper``: the law (16); ``full``: full compensation (9) with the input (11),
+        ``τ = B_Q J_x⁻¹ (ũ/m_d − J̇_x q̇) + b_Q + J_xᵀ f`` (the joint-space form of (9), (3a)-(3d), with
+        ``b_Q = C_Q q̇ + g_Q``), the Python loop only.
+    desired_mass : float, optional
+        m_d of full compensation, kg (default: the largest eigenvalue of B(x) at the start, as
+        the 3-coordinate simulation).
     engine : {"auto", "compiled", "python"}
         ``compiled``: the numba loop of :mod:`lyapforce.simulation.fastsim6` (compiled on first
         use, then cached on disk); ``python``: the reference loop here; ``auto``: compiled when
@@ -259,6 +271,8 @@ class Arm6RunOptions:
     tangential_offset: float = DEFAULT_TANGENTIAL_OFFSET
     orientation_offset: tuple[float, float, float] = DEFAULT_ORIENTATION_OFFSET
     record_every: int = 10
+    controller: str = "paper"
+    desired_mass: float | None = None
     engine: str = "auto"
 
 
@@ -320,7 +334,7 @@ def simulate_arm6(
     h = _opts.sample_period / _opts.substeps if digital else _opts.step
     T_end = float(problem.simulation.duration if _opts.duration is None else _opts.duration)
     n_steps = max(1, int(round(T_end / h)))
-    engine = _engine6(_opts.engine, arm, n_steps)
+    engine = "python" if _opts.controller == "full" else _engine6(_opts.engine, arm, n_steps)
     L = arm.L
     c = {
         "convention": "x = (p, L·φ), R = exp([φ]×) R₀",
@@ -329,7 +343,7 @@ def simulate_arm6(
         "rotational_stiffness": gains.kp * L * L,
         "rotational_stiffness_unit": "N·m/rad",
     }
-    common = dict(robot=arm.name, branch=str(branch), scenario="contact", controller="paper", integrator="rk4",
+    common = dict(robot=arm.name, branch=str(branch), scenario="contact", controller=_opts.controller, integrator="rk4",
                   stiffness=task.k, sample_period=float(_opts.sample_period), step=h, x_inf=task.x_inf.tolist(),
                   f_inf=task.f_inf.tolist(), phi_d=task.phi_d.tolist(), coordinates=c, engine=engine,
                   normal=task.n_p.tolist(), point=task.x0p.tolist())
@@ -344,7 +358,12 @@ def simulate_arm6(
         wall = time.perf_counter() - t0
         return _result(common, r6.t, r6.q, r6.x, r6.f, wall=wall, task=task, L=L, max_pen=r6.max_penetration,
                        losses=r6.contact_losses, diverged=r6.diverged)
-    return _python_loop6(arm, gains, task, common, **timing)
+    m_d = None
+    if _opts.controller == "full":
+        m_d = (float(np.linalg.eigvalsh(arm.operational(task.q0).B)[-1]) if _opts.desired_mass is None
+               else float(_opts.desired_mass))
+    common["desired_mass"] = m_d
+    return _python_loop6(arm, gains, task, common, m_d=m_d, **timing)
 
 
 def _validated6(problem: Problem, o: Arm6RunOptions) -> None:
@@ -361,6 +380,13 @@ def _validated6(problem: Problem, o: Arm6RunOptions) -> None:
             raise SpecError(name, f"must be an integer >= 1, got {v!r}.")
     if o.engine not in ("auto", "compiled", "python"):
         raise SpecError("engine", f"unknown engine {o.engine!r}; choose one of auto, compiled, python.")
+    if o.controller not in CONTROLLERS6:
+        raise SpecError("controller", f"unknown controller {o.controller!r}; choose one of {', '.join(CONTROLLERS6)}.")
+    if o.controller == "full" and o.engine == "compiled":
+        raise SpecError("engine", "the compiled 6-joint core runs the law (16) only; full compensation "
+                        "runs in the Python loop: use engine = 'python' (or 'auto').")
+    if o.desired_mass is not None and not (math.isfinite(o.desired_mass) and o.desired_mass > 0):
+        raise SpecError("desired_mass", f"must be a finite number > 0 kg, got {o.desired_mass!r}.")
 
 
 @dataclass(frozen=True, eq=False)
@@ -405,8 +431,9 @@ def _task6(problem: Problem, arm: Arm6, branch: str, o: Arm6RunOptions) -> _Task
 
 
 def _python_loop6(arm: Arm6, gains: Gains, task: _Task6, common: dict[str, Any], *, h: float, steps: int,
-                  substeps: int, digital: bool, record_every: int) -> Arm6Result:
-    """The reference loop: RK4 on ``(q, q̇, w)`` with Pinocchio's ABA (the module docstring)."""
+                  substeps: int, digital: bool, record_every: int, m_d: float | None = None) -> Arm6Result:
+    """The reference loop: RK4 on ``(q, q̇, w)`` with Pinocchio's ABA (the module docstring);
+    ``m_d`` given: full compensation (9)+(11) instead of the law (16)."""
     import pinocchio as pin
 
     model, data = arm.model, arm.model.createData()
@@ -426,17 +453,27 @@ def _python_loop6(arm: Arm6, gains: Gains, task: _Task6, common: dict[str, Any],
         x = arm.x_of_pose(M.translation, M.rotation)
         return arm.T_inv(x) @ J, x
 
+    law_11 = control_laws().input  # ũ_i of (11), generated
+    kp, kd, kf, ki = gains.kp, gains.kd, gains.kf, gains.ki
+
+    def torque_at(q: Array, qd: Array, w: Array, Jx: Array, x: Array, f: Array) -> Array:
+        if m_d is None:  # the law's joint torque τ = J_xᵀ (u − g) + g_Q (3c)-(3d)
+            return Jx.T @ law16_operational(gains, x, Jx @ qd, x_d, f_d, f, w) + arm.gravity(q)
+        # full compensation (9)+(11) in joint space: B_Q J_x⁻¹ (ũ/m_d − J̇_x q̇) + b_Q + J_xᵀ f
+        ut = np.asarray(law_11(kp, kd, kf, ki, x, Jx @ qd, x_d, f_d, f, w), dtype=float)
+        a = ut / m_d - arm.jacobian_x_dot_qd(q, qd)
+        return arm.mass_matrix(q) @ np.linalg.solve(Jx, a) + arm.nonlinear_effects(q, qd) + Jx.T @ f
+
     def torque(q: Array, qd: Array, w: Array) -> Array:
-        # the law's joint torque τ = J_xᵀ (u − g) + g_Q (3c)-(3d)
         Jx, x = kinematics(q)
         f, _ = contact(x)
-        return Jx.T @ law16_operational(gains, x, Jx @ qd, x_d, f_d, f, w) + arm.gravity(q)
+        return torque_at(q, qd, w, Jx, x, f)
 
     def deriv(q: Array, qd: Array, w: Array, tau: Array | None) -> tuple[Array, Array, Array]:
         Jx, x = kinematics(q)
         f, _ = contact(x)
         if tau is None:  # continuous time: the law at this state, the integral a state of the ODE
-            tau = Jx.T @ law16_operational(gains, x, Jx @ qd, x_d, f_d, f, w) + arm.gravity(q)
+            tau = torque_at(q, qd, w, Jx, x, f)
             return qd, np.array(pin.aba(model, data, q, qd, tau - Jx.T @ f)), f_d - f
         # digital: the torque held, the integral held with the sample (updated at the samples)
         return qd, np.array(pin.aba(model, data, q, qd, tau - Jx.T @ f)), zero6
