@@ -880,15 +880,16 @@ class SideBySide:
 
 
 _SIMULATED = (("contact", "paper"), ("contact", "full"), ("unplanned", "paper"))
-#: The runs of a 6-DOF problem: the whole 6-joint arm in contact under law (16) and under full
-#: compensation (9)+(11).
-_SIMULATED6 = (("contact", "paper"), ("contact", "full"))
+#: The runs of a 6-DOF problem, as the 3-coordinate ones: the whole 6-joint arm in contact under
+#: law (16) and under full compensation (9)+(11), and unplanned contact under law (16).
+_SIMULATED6 = (("contact", "paper"), ("contact", "full"), ("unplanned", "paper"))
 
 #: Said in a 6-DOF report: what its simulations and campaign do not cover yet.
 SIX_DOF_RUNS_NOTE = (
-    "6-DOF problem: the whole 6-joint arm is simulated in contact under the paper's law (16) and "
-    "under full compensation (9)+(11) in x = (p, L·φ); the unplanned-contact run and the campaign "
-    "are not offered for the 6-joint arm yet (they are made for the 3-coordinate model)."
+    "6-DOF problem: the whole 6-joint arm is simulated in x = (p, L·φ) in contact under the "
+    "paper's law (16) and under full compensation (9)+(11), and from free space (unplanned "
+    "contact) under law (16); the campaign is not offered for the 6-joint arm yet (it is made "
+    "for the 3-coordinate model)."
 )
 
 
@@ -939,7 +940,8 @@ def _run_one(problem: Problem, made: Design, settings: JobSettings, robot: Any, 
     problem: the 6-joint arm in contact, :func:`lyapforce.simulation.arm6.simulate_arm6`)."""
     if problem.six_dof:
         r6 = simulate_arm6(problem, made.gains, arm=robot, duration=settings.duration,
-                           sample_period=problem.simulation.sample_period, controller=controller)
+                           sample_period=problem.simulation.sample_period, controller=controller,
+                           scenario=scenario)
         return Run(summary=r6.summary, trace=trace_of6(r6, settings.trace_points),
                    scope=simulation_scope(r6.summary.sample_period))
     res = simulate(problem, made.gains, controller=controller, scenario=scenario, rho=made.rho,

@@ -88,8 +88,9 @@ def test_report_json_is_six_dimensional_and_matches_its_schema(six_report) -> No
     assert SIX in six["text"]
     assert six["length_scale"] == 0.1
     assert six["rotational_stiffness"] == pytest.approx(doc["gains"]["kp"] * 0.01, rel=1e-12)
-    # the whole arm in contact under law (16) and under full compensation (9)+(11)
-    assert [(s["scenario"], s["controller"]) for s in doc["simulations"]] == [("contact", "paper"), ("contact", "full")]
+    # the whole arm in contact under law (16) and under full compensation (9)+(11), and from free space
+    assert [(s["scenario"], s["controller"]) for s in doc["simulations"]] == [
+        ("contact", "paper"), ("contact", "full"), ("unplanned", "paper")]
     assert doc["simulations"][1]["six_dof"]["desired_mass"] > 0
     sim = doc["simulations"][0]
     s6 = sim["six_dof"]
@@ -104,8 +105,9 @@ def test_report_json_is_six_dimensional_and_matches_its_schema(six_report) -> No
     assert s6["x_inf"][3:] == pytest.approx([0.1 * v for v in s6["phi_d"]], abs=1e-15)
     assert s6["f_inf"][3:] == [0.0, 0.0, 0.0]
     assert doc["campaign"] is None
-    assert any("the unplanned-contact run and the campaign are not offered for the 6-joint arm" in n
-               for n in doc["notes"])
+    assert any("the campaign is not offered for the 6-joint arm" in n for n in doc["notes"])
+    unplanned = doc["simulations"][2]["six_dof"]
+    assert unplanned["scenario"] == "unplanned"
     assert job.runs[0].six_dof
 
 
@@ -123,10 +125,12 @@ def test_html_says_what_it_covers_in_six_dof(six_report) -> None:  # noqa: ANN00
     assert "and of the campaign" not in sims  # no campaign ran
     assert "final orientation error ‖φ − φ_d‖" in sims
     assert "orientation error ‖φ − φ_d‖ (φ the rotation vector of R R₀ᵀ)" in sims  # the caption
-    cell = re.search(r"final orientation error ‖φ − φ_d‖ \(rad\)</td><td class=\"num\">([^<]+)</td><td class=\"num\">([^<]+)<", sims)
-    assert cell is not None
-    for i, r in enumerate(job.runs):  # one column per run
-        assert _number(cell.group(i + 1)) == pytest.approx(r.summary.orientation_error, rel=1e-3)
+    row = re.search(r"final orientation error ‖φ − φ_d‖ \(rad\)</td>(.*?)</tr>", sims)
+    assert row is not None
+    cells = re.findall(r'<td class="num">([^<]+)</td>', row.group(1))
+    assert len(cells) == len(job.runs) == 3  # one column per run
+    for cell, r in zip(cells, job.runs, strict=True):
+        assert _number(cell) == pytest.approx(r.summary.orientation_error, rel=1e-3)
 
 
 @pytest.mark.slow
@@ -145,7 +149,7 @@ def test_the_run_figure_draws_the_orientation_error(six_report) -> None:  # noqa
     from lyapforce.report.figures import runs_figure
 
     _, _, job = six_report
-    runs = list(job.runs)
+    runs = [r for r in job.runs if r.scenario == "contact"]
     assert [r.controller for r in runs] == ["paper", "full"]
     fig = runs_figure(runs)  # the report's contact figure: both laws overlaid
     ax = fig.axes[3]

@@ -178,3 +178,19 @@ def test_full_compensation_refuses_the_compiled_core_and_bad_mass() -> None:
         simulate_arm6(p, GAINS, duration=0.01, controller="full", desired_mass=-1.0)
     with pytest.raises(SpecError, match="controller"):
         simulate_arm6(p, GAINS, duration=0.01, controller="impedance")
+
+
+@pytest.mark.slow  # a 4 s run of the whole arm
+def test_unplanned_contact_starts_in_free_space_and_reaches_the_6d_equilibrium() -> None:
+    p = load_problem(EXAMPLE)
+    r = simulate_arm6(p, GAINS, duration=4.0, scenario="unplanned", record_every=1)
+    s = r.summary
+    assert s.scenario == "unplanned"
+    n, x0 = np.asarray(s.normal), np.asarray(s.point)
+    pen = r.x[:, :3] @ n - n @ x0
+    # at rest, start_offset off the plane in free space (to the IK's tolerance), then in contact
+    assert pen[0] == pytest.approx(-p.simulation.start_offset, abs=1e-9)
+    assert np.all(r.f[0] == 0.0)
+    assert s.metrics is not None and s.metrics.converged
+    assert s.distance_to_equilibrium < 1e-6 and s.orientation_error < 1e-6
+    np.testing.assert_allclose(r.x[-1], s.x_inf, rtol=0, atol=1e-6)

@@ -251,14 +251,14 @@ def simulate_command(
     prob = controller_overrides(flags.load(problem), integral, integral_limit, contact_threshold,
                                 approach_speed_limit)
     if prob.six_dof:  # [six-dof] hook: the whole 6-joint arm (lyapforce.simulation.arm6)
-        given = {"--scenario": scenario != "contact",
+        given = {f"--scenario {scenario}": scenario not in ("contact", "unplanned"),
                  "--integrator": integrator != "rk4", "--noise": noise is not None,
                  "--cutoff-hz": cutoff_hz is not None, "--filter-order": filter_order is not None,
                  "--delay-samples": delay_samples is not None}
         if stiffness is not None:
             prob = with_stiffness(prob, stiffness)
         _simulate_six_dof(prob, flags, [k for k, v in given.items() if v],
-                          _SixDofRun(controller, duration, sample_period, plot), json_out, quiet)
+                          _SixDofRun(controller, scenario, duration, sample_period, plot), json_out, quiet)
         return
     if stiffness is not None:
         prob = with_stiffness(prob, stiffness)
@@ -339,9 +339,10 @@ def with_stiffness(problem: Any, k: float) -> Any:
 
 @dataclass(frozen=True)
 class _SixDofRun:
-    """The flags of a 6-DOF run: ``--controller``, ``--duration``, ``--sample-period``, ``--plot``."""
+    """The flags of a 6-DOF run: ``--controller``, ``--scenario``, ``--duration``, ``--sample-period``, ``--plot``."""
 
     controller: str
+    scenario: str
     duration: float | None
     sample_period: float | None
     plot: Path | None
@@ -357,8 +358,8 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: 
     duration, sample_period, controller = run.duration, run.sample_period, run.controller
     if refused:
         fail(f"{', '.join(refused)}: not offered for a 6-DOF problem yet (the 6-joint simulation runs the "
-             "paper's law (16) or full compensation (9)+(11), the contact scenario, RK4, with no sensor "
-             f"model); drop {'it' if len(refused) == 1 else 'them'}.")
+             "paper's law (16) or full compensation (9)+(11), the contact or unplanned scenario, RK4, with no "
+             f"sensor model); drop {'it' if len(refused) == 1 else 'them'}.")
     if duration is not None:
         duration = positive_number("--duration", duration, unit="s")
     T = prob.simulation.sample_period if sample_period is None else sample_period
@@ -369,14 +370,14 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: 
         typer.echo(f"note: the gains were checked at the problem's T = {num(prob.simulation.sample_period)} s; "
                    f"this run holds the law's torque over T = {num(T)} s (zero-order hold, ideal sensor).",
                    err=True)
-    with stage(f"simulate: 6-DOF contact run, {controller} controller", quiet):
+    with stage(f"simulate: 6-DOF {run.scenario} run, {controller} controller", quiet):
         res = simulate_arm6(prob, choice.gains, duration=duration, sample_period=T, substeps=1,
-                            controller=controller)
+                            controller=controller, scenario=run.scenario)
     if run.plot is not None:
         from lyapforce.presentation.plots import save_figure, simulation_figure
         from lyapforce.simulation.traces import trace_of6
 
-        save_figure(simulation_figure([trace_of6(res)], title=f"6-DOF contact run, {controller} controller"),
+        save_figure(simulation_figure([trace_of6(res)], title=f"6-DOF {run.scenario} run, {controller} controller"),
                     run.plot)
     line = six_dof_line(choice.bounds.result, choice.gains.kp)
     if json_out:
@@ -387,7 +388,7 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: 
         return
     s = res.summary
     typer.echo("\n".join([
-        f"contact scenario, {'paper controller (16)' if s.controller == 'paper' else 'full compensation (9)+(11)'}, "
+        f"{s.scenario} scenario, {'paper controller (16)' if s.controller == 'paper' else 'full compensation (9)+(11)'}, "
         f"robot {s.robot} (six joints, branch {s.branch}), "
         f"k = {num(s.stiffness)} N/m, T = {num(s.sample_period)} s (rk4, step {num(s.step)} s)",
         line,

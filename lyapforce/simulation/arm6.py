@@ -54,7 +54,7 @@ from lyapforce.runtime.options import merged_options
 from lyapforce.simulation.simulate import RunEnd, SimulationMetrics, run_metrics
 from lyapforce.spec import Gains, Problem
 
-__all__ = ["Arm6Summary", "Arm6Result", "simulate_arm6", "law16_operational", "equilibrium6", "CONTROLLERS6",
+__all__ = ["Arm6Summary", "Arm6Result", "simulate_arm6", "law16_operational", "equilibrium6", "CONTROLLERS6", "SCENARIOS6",
            "DEFAULT_STEP", "DEFAULT_TANGENTIAL_OFFSET", "DEFAULT_ORIENTATION_OFFSET"]
 
 #: RK4 step of a continuous-time run, s (1 kHz).
@@ -65,6 +65,8 @@ DEFAULT_TANGENTIAL_OFFSET = 0.01
 DEFAULT_ORIENTATION_OFFSET = (0.03, -0.02, 0.02)
 #: The laws a 6-joint run can apply: the paper's (16) and full compensation (9)+(11).
 CONTROLLERS6 = ("paper", "full")
+#: Where a 6-joint run starts: on the plane (contact) or in free space off it (unplanned).
+SCENARIOS6 = ("contact", "unplanned")
 #: Largest joint speed before a run is called diverged, rad/s.
 _QD_MAX = 1.0e3
 
@@ -249,6 +251,10 @@ class Arm6RunOptions:
         rad.
     record_every : int
         Keep every this many steps in the trajectories.
+    scenario : {"contact", "unplanned"}
+        ``contact``: the start at rest on the undeformed plane; ``unplanned``: at rest in free
+        space, ``simulation.start_offset`` off the plane along −n (x_d lies behind it), as the
+        3-coordinate simulation's unplanned-contact scenario.
     controller : {"paper", "full"}
         ``paper``: the law (16); ``full``: full compensation (9) with the input (11),
         ``τ = B_Q J_x⁻¹ (ũ/m_d − J̇_x q̇) + b_Q + J_xᵀ f`` (the joint-space form of (9), (3a)-(3d), with
@@ -271,6 +277,7 @@ class Arm6RunOptions:
     tangential_offset: float = DEFAULT_TANGENTIAL_OFFSET
     orientation_offset: tuple[float, float, float] = DEFAULT_ORIENTATION_OFFSET
     record_every: int = 10
+    scenario: str = "contact"
     controller: str = "paper"
     desired_mass: float | None = None
     engine: str = "auto"
@@ -343,7 +350,7 @@ def simulate_arm6(
         "rotational_stiffness": gains.kp * L * L,
         "rotational_stiffness_unit": "N·m/rad",
     }
-    common = dict(robot=arm.name, branch=str(branch), scenario="contact", controller=_opts.controller, integrator="rk4",
+    common = dict(robot=arm.name, branch=str(branch), scenario=_opts.scenario, controller=_opts.controller, integrator="rk4",
                   stiffness=task.k, sample_period=float(_opts.sample_period), step=h, x_inf=task.x_inf.tolist(),
                   f_inf=task.f_inf.tolist(), phi_d=task.phi_d.tolist(), coordinates=c, engine=engine,
                   normal=task.n_p.tolist(), point=task.x0p.tolist())
@@ -380,6 +387,8 @@ def _validated6(problem: Problem, o: Arm6RunOptions) -> None:
             raise SpecError(name, f"must be an integer >= 1, got {v!r}.")
     if o.engine not in ("auto", "compiled", "python"):
         raise SpecError("engine", f"unknown engine {o.engine!r}; choose one of auto, compiled, python.")
+    if o.scenario not in SCENARIOS6:
+        raise SpecError("scenario", f"unknown scenario {o.scenario!r}; choose one of {', '.join(SCENARIOS6)}.")
     if o.controller not in CONTROLLERS6:
         raise SpecError("controller", f"unknown controller {o.controller!r}; choose one of {', '.join(CONTROLLERS6)}.")
     if o.controller == "full" and o.engine == "compiled":
@@ -405,8 +414,9 @@ class _Task6:
 
 
 def _task6(problem: Problem, arm: Arm6, branch: str, o: Arm6RunOptions) -> _Task6:
-    """The start on the undeformed plane, ``tangential_offset`` off x_d along it and
-    ``orientation_offset`` off φ_d, on ``branch``; the set points and the equilibrium (12)-(13)."""
+    """The start on the undeformed plane (``unplanned``: ``simulation.start_offset`` off it, in
+    free space), ``tangential_offset`` off x_d along it and ``orientation_offset`` off φ_d, on
+    ``branch``; the set points and the equilibrium (12)-(13)."""
     box = problem.pose_box()
     env, task = problem.environment, problem.task
     k = float(env.stiffness if o.stiffness is None else o.stiffness)
@@ -419,12 +429,15 @@ def _task6(problem: Problem, arm: Arm6, branch: str, o: Arm6RunOptions) -> _Task
     on_plane = nn @ x0p + (np.eye(3) - nn) @ np.asarray(task.position, dtype=float)
     t1 = np.cross(n_p, [1.0, 0.0, 0.0] if abs(n_p[0]) < 0.9 else [0.0, 1.0, 0.0])
     t1 /= np.linalg.norm(t1)
-    x_start = np.array(box.x_of(on_plane + o.tangential_offset * t1, phi_d + np.asarray(o.orientation_offset)))
+    p_start = on_plane + o.tangential_offset * t1
+    if o.scenario == "unplanned":  # in free space, start_offset off the plane along −n
+        p_start = p_start - problem.simulation.start_offset * n_p
+    x_start = np.array(box.x_of(p_start, phi_d + np.asarray(o.orientation_offset)))
     try:
         q = np.asarray(arm.ik(x_start, branch=branch), dtype=float)
     except LyapforceError as exc:
         raise SimulationError(
-            f"cannot place the arm at the start of the contact run, x = {x_start.round(4).tolist()}: {exc}. "
+            f"cannot place the arm at the start of the {o.scenario} run, x = {x_start.round(4).tolist()}: {exc}. "
             "Move task.position or environment.point inside the workspace."
         ) from None
     return _Task6(q, x_d, f_d, n_p, x0p, k, x_inf, f_inf, phi_d)
