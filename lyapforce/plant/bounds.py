@@ -1126,12 +1126,18 @@ def _robot_bounds(spec: RobotSpec, workspace: Workspace, show_progress: bool | N
 
         box = workspace.pose_box()
         hit = compute_pose_bounds(load_arm6(spec, box.coordinates), box, show_progress=show_progress)
+        _remember(key, hit)
     if hit is None:
         hit = compute_bounds(load_robot(spec), workspace, show_progress=show_progress)
-        if len(_ROBOT_BOUNDS) >= _CACHE_SIZE:
-            _ROBOT_BOUNDS.pop(next(iter(_ROBOT_BOUNDS)))
-        _ROBOT_BOUNDS[key] = hit
+        _remember(key, hit)
     return hit
+
+
+def _remember(key: tuple[RobotSpec, Workspace], hit: BoundsResult) -> None:
+    """Keep ``hit`` in the per-process cache, dropping the oldest entry when it is full."""
+    if len(_ROBOT_BOUNDS) >= _CACHE_SIZE:
+        _ROBOT_BOUNDS.pop(next(iter(_ROBOT_BOUNDS)))
+    _ROBOT_BOUNDS[key] = hit
 
 
 def simulation_branch(problem: Problem, robot: Robot) -> str:
