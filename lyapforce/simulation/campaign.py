@@ -26,7 +26,7 @@ import os
 import signal
 import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -71,6 +71,9 @@ __all__ = [
     "DaskSession",
     "campaign_size",
     "scheduler_address",
+    "check_settings",
+    "RunPlan",
+    "execute_runs",
 ]
 
 #: Where a campaign's runs execute: "auto" (Dask when a scheduler is given, else a process
@@ -507,7 +510,7 @@ def campaign_size(
     if sample_period is not None:  # the sensor was checked at load against the file's period
         problem.sensor.check_period(T, "sample_period")
     d = sim.duration if duration is None else float(duration)
-    per_run = check_planned_simulation(d, T, continuous_step=DEFAULT_CONTINUOUS_STEP)
+    per_run = check_planned_simulation(d, T, continuous_step=_continuous_step(problem))
     est = check_campaign(int(runs), per_run.steps)
     if workers is not None:
         check_workers(workers, runs)
@@ -605,51 +608,23 @@ def run_campaign(
     runs, scheduler, workers, seed = _opts.runs, _opts.scheduler, _opts.workers, _opts.seed
     scenario, controller, duration, sample_period = _opts.scenario, _opts.controller, _opts.duration, _opts.sample_period
     uncertainty, connect_timeout, executor = _opts.uncertainty, _opts.connect_timeout, _opts.executor
+    if problem.six_dof:
+        raise SpecError("robot.dof", "run_campaign runs the 3-coordinate simulation; for a 6-DOF problem "
+                                     "use lyapforce.simulation.campaign6.run_campaign6.")
     if scenario not in SCENARIOS:
         raise SpecError("scenario", f"unknown scenario {scenario!r}; choose one of {', '.join(SCENARIOS)}.")
     if controller not in CONTROLLERS:
         raise SpecError("controller", f"unknown controller {controller!r}; choose one of {', '.join(CONTROLLERS)}.")
-    if int(workers) < 0:
-        raise SpecError("workers", f"must be >= 0, got {workers!r}.")
-    if executor not in EXECUTORS:
-        raise SpecError("executor", f"unknown executor {executor!r}; choose one of {', '.join(EXECUTORS)}.")
-    if problem.robot is None:
-        raise SpecError("robot", "a campaign needs a [robot] table (e.g. name = \"ur5\").")
-    # Validate the run settings once, here, before any cluster starts: a bad duration or
-    # period would otherwise fail every run on the workers and report 0 % success.
-    # The caps of lyapforce.runtime.limits are checked here too, for the whole campaign.
-    sim_spec = SimulationSpec(
-        duration=problem.simulation.duration if duration is None else duration,
-        sample_period=problem.simulation.sample_period if sample_period is None else sample_period,
-    )
-    campaign_size(problem, runs, duration=sim_spec.duration, sample_period=sim_spec.sample_period)
-    if scheduler is None:  # a local pool or cluster: no more processes than runs, and a capped number
-        workers = check_workers(workers, runs)
-    if scheduler is not None:
-        scheduler_address(scheduler)  # refused before any sampling or connecting
+    workers = check_settings(problem, runs, workers=workers, executor=executor, scheduler=scheduler,
+                             duration=duration, sample_period=sample_period)
     samples = sample_campaign(problem, runs, uncertainty=uncertainty, seed=seed)
     kwargs = dict(rho=rho, scenario=scenario, controller=controller, duration=duration,
                   sample_period=sample_period)
     t0 = time.perf_counter()
-    results: list[CampaignRun] = []
-    with progress_bar(len(samples), "campaign", show=show_progress) as bar:
-        if executor == "auto":
-            executor = "dask" if scheduler is not None else ("serial" if int(workers) == 0 else "processes")
-        if executor == "serial":
-            label, used = "local", 0
-            from lyapforce.simulation import fastsim as _fastsim
-
-            _fastsim.prepare(len(samples) * _steps_per_run(problem, kwargs))
-            for s in samples:
-                _interrupt.check()  # a Ctrl-C swallowed during the compile acts here
-                results.append(run_sample(problem, gains, s, **kwargs))
-                bar.advance()
-        elif executor == "processes":
-            label, used = _run_pool(problem, gains, samples, kwargs, max(int(workers), 1), bar, results)
-        else:
-            label, used = _run_dask(problem, gains, samples, kwargs, scheduler, int(workers), bar, results,
-                                    connect_timeout)
-    results.sort(key=lambda r: r.sample.index)
+    plan = RunPlan(run=run_sample, kwargs=kwargs, prepare=_prepare_3dof)
+    results, label, used = execute_runs(problem, gains, samples, plan, workers=workers, scheduler=scheduler,
+                                        executor=executor, connect_timeout=connect_timeout,
+                                        show_progress=show_progress)
     sim = problem.simulation
     return CampaignResult(
         problem=problem.name,
@@ -669,9 +644,152 @@ def run_campaign(
     )
 
 
+def check_settings(
+    problem: Problem, runs: int, *, workers: int, executor: str, scheduler: str | None,
+    duration: float | None, sample_period: float | None,
+) -> int:
+    """Refuse a campaign's bad settings before any sampling, cluster or run; the pool size.
+
+    Shared by the 3-coordinate and the 6-joint campaigns: a bad duration or period would
+    otherwise fail every run on the workers and report 0 % success, so the run settings are
+    validated here once, and the caps of :mod:`lyapforce.runtime.limits` checked for the whole
+    campaign (:func:`campaign_size`).
+
+    Parameters
+    ----------
+    problem : Problem
+        The nominal problem (it must have a ``[robot]``).
+    runs : int
+        Number of runs.
+    workers : int
+        Local worker processes asked for (>= 0).
+    executor : str
+        One of :data:`EXECUTORS`.
+    scheduler : str, optional
+        Address of a Dask scheduler (validated by :func:`scheduler_address`).
+    duration, sample_period : float, optional
+        Overrides of the problem's settings, s.
+
+    Returns
+    -------
+    int
+        The local pool's size: no more processes than runs, and a capped number
+        (:func:`lyapforce.runtime.limits.check_workers`); ``workers`` unchanged with a scheduler.
+
+    Raises
+    ------
+    SpecError
+        For bad settings.
+    WorkLimitError
+        Above a cap.
+    """
+    if int(workers) < 0:
+        raise SpecError("workers", f"must be >= 0, got {workers!r}.")
+    if executor not in EXECUTORS:
+        raise SpecError("executor", f"unknown executor {executor!r}; choose one of {', '.join(EXECUTORS)}.")
+    if problem.robot is None:
+        raise SpecError("robot", "a campaign needs a [robot] table (e.g. name = \"ur5\").")
+    sim_spec = SimulationSpec(
+        duration=problem.simulation.duration if duration is None else duration,
+        sample_period=problem.simulation.sample_period if sample_period is None else sample_period,
+    )
+    campaign_size(problem, runs, duration=sim_spec.duration, sample_period=sim_spec.sample_period)
+    if scheduler is not None:
+        scheduler_address(scheduler)  # refused before any sampling or connecting
+        return int(workers)
+    return check_workers(workers, runs)
+
+
+@dataclass(frozen=True, eq=False)
+class RunPlan:
+    """What each run of a campaign executes: the seam between the 3-coordinate and 6-joint campaigns.
+
+    Attributes
+    ----------
+    run : callable
+        ``run(problem, gains, sample, **kwargs)`` returns the run's record, which has
+        ``.sample.index``; a module-level function, so that Dask can pickle it by name
+        (:func:`run_sample`, :func:`lyapforce.simulation.campaign6.run_sample6`).
+    kwargs : dict
+        The keywords every run gets.
+    prepare : callable
+        ``prepare(problem, gains, samples, kwargs)``, called in this process before runs on
+        this machine (in-process or forked): loads what the runs share (the arm, the compiled
+        core when the campaign repays its compile), so forked workers inherit it.
+    """
+
+    run: Callable[..., Any]
+    kwargs: dict[str, Any]
+    prepare: Callable[..., None]
+
+
+def execute_runs(
+    problem: Problem, gains: Gains, samples: Sequence[Any], plan: RunPlan, *, workers: int,
+    scheduler: str | None = None, executor: str = "auto", connect_timeout: float = 10.0,
+    show_progress: bool | None = None,
+) -> tuple[list[Any], str, int]:
+    """Every sample's run on the chosen executor, with a progress bar; Ctrl-C leaves nothing behind.
+
+    Parameters
+    ----------
+    problem : Problem
+        The nominal problem (sent to each run).
+    gains : Gains
+        The gains (sent to each run).
+    samples : sequence
+        One sample per run (each has ``.index``).
+    plan : RunPlan
+        The per-run function, its keywords and its preparation.
+    workers : int
+        Local worker processes (0: in this process); checked by :func:`check_settings`.
+    scheduler : str, optional
+        Address of a Dask scheduler.
+    executor : {"auto", "processes", "serial", "dask"}
+        As :class:`CampaignOptions`.
+    connect_timeout : float
+        Seconds to wait for the scheduler.
+    show_progress : bool, optional
+        Progress bar (default: when stderr is a terminal).
+
+    Returns
+    -------
+    (list, str, int)
+        The runs' records in index order, the scheduler's label (``"local"``,
+        ``"processes"``, ``"LocalCluster"`` or the address) and the workers used.
+    """
+    results: list[Any] = []
+    with progress_bar(len(samples), "campaign", show=show_progress) as bar:
+        if executor == "auto":
+            executor = "dask" if scheduler is not None else ("serial" if int(workers) == 0 else "processes")
+        if executor == "serial":
+            label, used = "local", 0
+            plan.prepare(problem, gains, samples, plan.kwargs)
+            for s in samples:
+                _interrupt.check()  # a Ctrl-C swallowed during the compile acts here
+                results.append(plan.run(problem, gains, s, **plan.kwargs))
+                bar.advance()
+        elif executor == "processes":
+            label, used = _run_pool(problem, gains, samples, plan, max(int(workers), 1), bar, results)
+        else:
+            label, used = _run_dask(problem, gains, samples, plan, scheduler, int(workers), bar, results,
+                                    connect_timeout)
+    results.sort(key=lambda r: r.sample.index)
+    return results, label, used
+
+
+def _prepare_3dof(problem: Problem, gains: Gains, samples: Sequence[CampaignSample],
+                  kwargs: dict[str, Any]) -> None:
+    """Load the arm here (forked workers inherit it) and the compiled kernels when the campaign
+    is long enough to repay their compile (once per installation)."""
+    _base_robot(problem)
+    from lyapforce.simulation import fastsim as _fastsim
+
+    _fastsim.prepare(len(samples) * _steps_per_run(problem, kwargs))
+
+
 def _run_pool(
-    problem: Problem, gains: Gains, samples: list[CampaignSample], kwargs: dict[str, Any],
-    workers: int, bar: Any, results: list[CampaignRun],
+    problem: Problem, gains: Gains, samples: Sequence[Any], plan: RunPlan,
+    workers: int, bar: Any, results: list[Any],
 ) -> tuple[str, int]:
     """The runs on a pool of ``workers`` processes of this machine.
 
@@ -683,12 +801,7 @@ def _run_pool(
     import concurrent.futures as cf
     import multiprocessing as mp
 
-    # Load the arm here, before forking: the workers inherit it. The compiled kernels are
-    # loaded (or compiled, once per installation) when the campaign is long enough to repay it.
-    _base_robot(problem)
-    from lyapforce.simulation import fastsim as _fastsim
-
-    _fastsim.prepare(len(samples) * _steps_per_run(problem, kwargs))
+    plan.prepare(problem, gains, samples, plan.kwargs)  # before forking: the workers inherit it
     ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
     from lyapforce.runtime.forkmap import worker_init
 
@@ -698,7 +811,7 @@ def _run_pool(
     window = max(4 * workers, 8)
     inflight: set[Any] = set()
     try:
-        inflight = {pool.submit(run_sample, problem, gains, s, **kwargs)
+        inflight = {pool.submit(plan.run, problem, gains, s, **plan.kwargs)
                     for s in itertools.islice(pending, window)}
         while inflight:
             done, inflight = cf.wait(inflight, return_when=cf.FIRST_COMPLETED)
@@ -708,7 +821,7 @@ def _run_pool(
                 bar.advance()
                 nxt = next(pending, None)
                 if nxt is not None:
-                    inflight.add(pool.submit(run_sample, problem, gains, nxt, **kwargs))
+                    inflight.add(pool.submit(plan.run, problem, gains, nxt, **plan.kwargs))
     except BaseException:
         with _sigint_deferred(reraise=False):  # a second Ctrl-C cannot leave workers behind
             _stop_pool(pool, inflight)
@@ -731,14 +844,23 @@ def _steps_per_run(problem: Problem, kwargs: dict[str, Any]) -> int:
     duration = kwargs.get("duration") or problem.simulation.duration
     period = kwargs.get("sample_period")
     period = problem.simulation.sample_period if period is None else period
-    from lyapforce.simulation.simulate import DEFAULT_CONTINUOUS_STEP
+    step = _continuous_step(problem)
+    return int(float(duration) / (float(period) if period and period > 0 else step))
 
-    return int(float(duration) / (float(period) if period and period > 0 else DEFAULT_CONTINUOUS_STEP))
+
+def _continuous_step(problem: Problem) -> float:
+    """The integration step of a continuous-time run of ``problem``, s (the 6-joint arm's or the
+    3-coordinate simulation's)."""
+    if problem.six_dof:
+        from lyapforce.simulation.arm6 import DEFAULT_STEP
+
+        return DEFAULT_STEP
+    return DEFAULT_CONTINUOUS_STEP
 
 
 def _run_dask(
-    problem: Problem, gains: Gains, samples: list[CampaignSample], kwargs: dict[str, Any],
-    scheduler: str | None, workers: int, bar: Any, results: list[CampaignRun], connect_timeout: float,
+    problem: Problem, gains: Gains, samples: Sequence[Any], plan: RunPlan,
+    scheduler: str | None, workers: int, bar: Any, results: list[Any], connect_timeout: float,
 ) -> tuple[str, int]:
     import importlib.util
 
@@ -765,9 +887,9 @@ def _run_dask(
         window = max(4 * max(used, 1), 8)
         pending = iter(samples)
 
-        def submit(s: CampaignSample) -> Any:
-            return client.submit(_run_sample_task, allowed, pf, gf, s,
-                                 key=f"lyapforce-run-{s.index}-{id(samples)}", **kwargs)
+        def submit(s: Any) -> Any:
+            return client.submit(_run_sample_task, allowed, plan.run, pf, gf, s,
+                                 key=f"lyapforce-run-{s.index}-{id(samples)}", **plan.kwargs)
 
         first = [submit(s) for s in itertools.islice(pending, window)]
         session.futures = first
@@ -790,10 +912,10 @@ def _no_workers(address: str) -> SimulationError:
     )
 
 
-def _run_sample_task(allowed: bool, *args: Any, **kwargs: Any) -> CampaignRun:
+def _run_sample_task(allowed: bool, run: Any, *args: Any, **kwargs: Any) -> Any:
     # On a worker: the caps were checked once for the whole campaign by the caller.
     with allow_large_work(allowed):
-        return run_sample(*args, **kwargs)
+        return run(*args, **kwargs)
 
 
 # --------------------------------------------------------------------------- Dask session
