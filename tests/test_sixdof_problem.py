@@ -275,7 +275,6 @@ def test_tune_cli_on_the_six_dof_problem(example_bounds) -> None:  # noqa: ANN00
 
 
 @pytest.mark.parametrize("args", [
-    ["campaign", str(EXAMPLE), "--runs", "1"],
     ["report", str(EXAMPLE), "--html", "r.html"],
     ["envelope", str(EXAMPLE)],
     ["tune", str(EXAMPLE), "--report", "rep"],

@@ -907,13 +907,14 @@ def refuse_six_dof(problem: Any, what: str) -> None:
     problem : Problem
         The loaded problem.
     what : str
-        ``"campaign"``, ``"tune --report"``, ...
+        ``"envelope"``, ``"tune --report"``, ...
     """
     if getattr(problem, "six_dof", False):
-        fail(f"{what}: not offered for a 6-DOF problem ([robot] dof = 6) yet — its campaigns, envelope and "
-             "reports are written for the 3-coordinate model. On a 6-DOF problem run `lyapforce bounds`, "
-             "`check`, `tune` (without --report), `simulate` (one contact run of the six-joint arm) and "
-             "`export` (--format c, python, json or yaml, for a digital problem).")
+        fail(f"{what}: not offered for a 6-DOF problem ([robot] dof = 6) yet — its envelope and reports are "
+             "written for the 3-coordinate model. On a 6-DOF problem run `lyapforce bounds`, `check`, "
+             "`tune` (without --report), `simulate` (one contact run of the six-joint arm), `campaign` "
+             "(many contact runs of it) and `export` (--format c, python, json or yaml, for a digital "
+             "problem).")
 
 
 def six_dof_line(result: Any, kp: float | None = None) -> str:

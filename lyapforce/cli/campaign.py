@@ -1,8 +1,9 @@
 """``lyapforce campaign``: many runs over sampled uncertainty, on a Dask cluster.
 
-A thin layer over :func:`lyapforce.simulation.campaign.run_campaign`. Gains are chosen as for
-``lyapforce simulate`` (flags > ``[gains]`` > tuned), by the one workflow
-(:func:`lyapforce.gains.workflow.design`).
+A thin layer over :func:`lyapforce.simulation.campaign.run_campaign` (the 3-coordinate model)
+and, for a 6-DOF problem, :func:`lyapforce.simulation.campaign6.run_campaign6` (the six-joint
+arm, contact runs of the paper's law (16)). Gains are chosen as for ``lyapforce simulate``
+(flags > ``[gains]`` > tuned), by the one workflow (:func:`lyapforce.gains.workflow.design`).
 """
 
 from __future__ import annotations
@@ -20,12 +21,12 @@ from lyapforce.cli._common import (
     design_gains_text,
     design_json,
     emit_json,
+    fail,
     flag_group,
     guarded,
     num,
     output_path,
     override_flags,
-    refuse_six_dof,
     rows_text,
     stage,
     with_flag_groups,
@@ -35,7 +36,7 @@ from lyapforce.runtime.limits import WORKERS_PER_CPU
 from lyapforce.spec import to_dict
 from lyapforce.status import Controller, Scenario
 
-__all__ = ["register", "campaign_command", "print_campaign"]
+__all__ = ["register", "campaign_command", "print_campaign", "print_campaign6"]
 
 
 def print_campaign(result: Any, choice: Any) -> None:
@@ -71,6 +72,41 @@ def print_campaign(result: Any, choice: Any) -> None:
     typer.echo(rows_text(rows))
 
 
+def print_campaign6(result: Any, choice: Any) -> None:
+    """Print a 6-DOF campaign's summary as text.
+
+    Parameters
+    ----------
+    result : Campaign6Result
+        The campaign.
+    choice : Design
+        Where the gains came from.
+    """
+    s, u = result.summary, result.uncertainty
+    where = result.scheduler if result.workers == 0 else f"{result.scheduler}, {result.workers} workers"
+    period = "continuous time" if result.sample_period == 0 else f"T = {num(result.sample_period)} s"
+    rows = [
+        ("runs", f"{s.runs} of the 6-DOF arm {result.robot} (six joints, branch {result.branch}; "
+                 f"{result.scenario}, {result.controller} (16), {period}, {num(result.duration)} s each) on {where}"),
+        ("gains", design_gains_text(choice)),
+        ("varied", f"k log-uniform in [k_min, k_max], plane tilt <= {num(u.tilt_max_deg)} deg (n = (n_p, 0)), "
+                   f"start offset along the plane <= {num(u.tangential_offset_max)} m, |φ_i − φ_d,i| <= "
+                   f"{num(u.orientation_offset_max)} rad at the start; no payload (the 6-joint model takes none)"),
+        ("success rate", f"{100 * s.success_rate:.1f}% ({s.successes}/{s.runs}); diverged {s.diverged}, errors {s.errors}"),
+        ("criteria", s.criteria),
+        ("worst final force error", force_text(s.worst_final_force_error)),
+        ("worst distance to x∞ (12)", length_text(s.worst_distance_to_equilibrium)),
+        ("worst position error", length_text(s.worst_position_error)),
+        ("worst orientation error ‖φ − φ_d‖", num(s.worst_orientation_error, "rad", 4)),
+        ("worst peak force", num(s.worst_peak_force, "N", 4)),
+        ("most contact losses", str(s.max_contact_losses)),
+        ("runs that lost contact", f"{s.runs_lost_contact} of {s.runs} (at least once)"),
+        ("deepest penetration", length_text(s.worst_max_penetration)),
+        ("wall time", num(result.wall_time, "s", 4)),
+    ]
+    typer.echo("\n".join([s.coordinates, rows_text(rows)]))
+
+
 @flag_group
 @dataclass(frozen=True)
 class CampaignFlags:
@@ -87,9 +123,12 @@ class CampaignFlags:
                           f"most {WORKERS_PER_CPU} per CPU; no more are started than --runs).")
     ] = 2
     scenario: Annotated[
-        str, typer.Option("--scenario", help="Scenario of every run: " + Scenario.choices_text() + ".")
-    ] = Scenario.UNPLANNED.value
-    controller: Annotated[str, typer.Option("--controller", help=Controller.choices_text() + ".")] = Controller.PAPER.value
+        str | None, typer.Option("--scenario", help="Scenario of every run: " + Scenario.choices_text()
+                                 + f" (default {Scenario.UNPLANNED.value}; a 6-DOF problem runs "
+                                 f"{Scenario.CONTACT.value} only).")
+    ] = None
+    controller: Annotated[str, typer.Option("--controller", help=Controller.choices_text()
+                                            + f" (a 6-DOF problem: {Controller.PAPER.value} only).")] = Controller.PAPER.value
     duration: Annotated[float | None, typer.Option("--duration", help="Simulated time of each run, s.")] = None
     seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the sampled uncertainty (>= 0).")] = 0
 
@@ -106,15 +145,22 @@ def campaign_command(
     plot: Annotated[Path | None, typer.Option("--plot", help="Save the campaign figure (.png or .svg).")] = None,
     quiet: QuietFlag = False,
 ) -> None:
-    """Run many simulations over sampled stiffness, plane tilt, payload and start."""
-    runs, scheduler, workers, scenario = campaign.runs, campaign.scheduler, campaign.workers, campaign.scenario
+    """Run many simulations over sampled stiffness, plane tilt, payload and start.
+
+    On a 6-DOF problem: contact runs of the six-joint arm over sampled stiffness, plane tilt and
+    start (position along the plane and orientation); no payload.
+    """
+    runs, scheduler, workers = campaign.runs, campaign.scheduler, campaign.workers
     controller, duration, seed = campaign.controller, campaign.duration, campaign.seed
     with stage("campaign: loading the libraries", quiet):
         from lyapforce.simulation.campaign import run_campaign
 
     output_path(plot, "--plot", (".png", ".svg"))
     loaded = flags.load(problem)
-    refuse_six_dof(loaded, "campaign")
+    if loaded.six_dof:  # [six-dof] hook: the whole 6-joint arm (lyapforce.simulation.campaign6)
+        _campaign_six_dof(loaded, flags, campaign, json_out, plot, quiet)
+        return
+    scenario = Scenario.UNPLANNED.value if campaign.scenario is None else campaign.scenario
     prob = simulated_problem(loaded, quiet)
     from lyapforce.simulation.campaign import campaign_size, scheduler_address
 
@@ -137,6 +183,45 @@ def campaign_command(
         emit_json(out)
         return
     print_campaign(res, choice)
+
+
+def _campaign_six_dof(prob: Any, flags: Overrides, campaign: CampaignFlags, json_out: bool,
+                      plot: Path | None, quiet: bool) -> None:
+    """``campaign`` on a 6-DOF problem: :func:`lyapforce.simulation.campaign6.run_campaign6`.
+
+    What the 6-joint simulation does not model is refused, naming the flag, before any work.
+    """
+    refused = []
+    if campaign.scenario not in (None, Scenario.CONTACT.value):
+        refused.append(f"--scenario {campaign.scenario}: a 6-DOF campaign runs the {Scenario.CONTACT.value} "
+                       f"scenario only (the 6-joint simulation starts at rest on the plane); drop it or give "
+                       f"--scenario {Scenario.CONTACT.value}")
+    if campaign.controller != Controller.PAPER.value:
+        refused.append(f"--controller {campaign.controller}: a 6-DOF campaign runs the paper's law (16) only; "
+                       f"drop it or give --controller {Controller.PAPER.value}")
+    if plot is not None:
+        refused.append("--plot: not offered for a 6-DOF campaign (the campaign figure is drawn for the "
+                       "3-coordinate model's runs); drop it, and plot the runs of --json instead")
+    if refused:
+        fail("; ".join(refused) + ".")
+    from lyapforce.simulation.campaign import campaign_size, scheduler_address
+    from lyapforce.simulation.campaign6 import run_campaign6
+
+    campaign_size(prob, campaign.runs, duration=campaign.duration,  # refuse runaway work before tuning
+                  workers=None if campaign.scheduler is not None else campaign.workers)
+    if campaign.scheduler is not None:
+        scheduler_address(campaign.scheduler)
+    show = False if quiet else None
+    choice = resolve_gains(prob, flags, show_progress=show)
+    res = run_campaign6(prob, choice.gains, runs=campaign.runs, rho=choice.rho, scheduler=campaign.scheduler,
+                        workers=campaign.workers, seed=campaign.seed, duration=campaign.duration,
+                        show_progress=show)
+    if json_out:
+        emit_json({**design_json(choice), **to_dict(res)})  # the result's own keys win
+        return
+    print_campaign6(res, choice)
+    if choice.note:
+        typer.echo(f"note: {choice.note}")
 
 
 def register(app: typer.Typer) -> None:
