@@ -31,6 +31,7 @@ with x∞ of (12) for the run's own stiffness and plane.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import time
@@ -552,9 +553,11 @@ def _prepare6(problem: Problem, gains: Gains, samples: Sequence[Campaign6Sample]
     arm = _arm6(problem)
     steps = len(samples) * _steps6(problem, kwargs)
     if fastsim6.unsupported_reason6(arm) is None and (fastsim6.is_ready6() or steps >= fastsim.COMPILE_WORTH_SAMPLES):
-        # one step on the compiled engine loads (or compiles) the kernel into this process
-        simulate_arm6(problem, gains, arm=arm, branch=kwargs["branch"], duration=_continuous_step(problem),
-                      sample_period=0.0, engine="compiled")
+        # one step on the compiled engine loads (or compiles) the kernel into this process; a
+        # nominal start the arm cannot reach is left to the runs, which report it each
+        with contextlib.suppress(LyapforceError):
+            simulate_arm6(problem, gains, arm=arm, branch=kwargs["branch"], duration=_continuous_step(problem),
+                          sample_period=0.0, engine="compiled")
 
 
 def _steps6(problem: Problem, kwargs: dict[str, Any]) -> int:
