@@ -120,7 +120,7 @@ ax_e.set_xlabel("eigenvalue of B(x) (kg); dashed: λ_m and λ_M")
 ax_e.set_ylabel("share of the sampled poses")
 ax_e.set_title(f"eigenvalues of B over the pose box ({branch})")
 ax_e.legend(frameon=False, fontsize=7)
-fig
+fig  # noqa: B018 - the cell shows its figure
 
 # %% [markdown]
 # ## 2. Gains for the whole arm

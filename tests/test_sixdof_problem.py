@@ -275,9 +275,11 @@ def test_tune_cli_on_the_six_dof_problem(example_bounds) -> None:  # noqa: ANN00
 
 
 @pytest.mark.parametrize("args", [
-    ["campaign", str(EXAMPLE), "--runs", "1"],
+    ["simulate", str(EXAMPLE), "--scenario", "setpoint"],
+    ["simulate", str(EXAMPLE), "--cutoff-hz", "100"],
+    ["campaign", str(EXAMPLE), "--runs", "1", "--scenario", "unplanned"],
 ])
-def test_commands_not_offered_in_6dof_refuse_before_any_work(args: list[str], tmp_path: Path,
+def test_flags_not_offered_in_6dof_refuse_before_any_work(args: list[str], tmp_path: Path,
                                                              monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)
     import time
@@ -285,7 +287,8 @@ def test_commands_not_offered_in_6dof_refuse_before_any_work(args: list[str], tm
     t0 = time.perf_counter()
     r = runner.invoke(app, args)
     assert r.exit_code == 2, r.output
-    assert "not offered for a 6-DOF problem" in r.output
+    assert "not offered for a 6-DOF problem" in r.output or "a 6-DOF campaign runs the contact" in r.output
+    assert args[-2] in r.output  # the flag is named
     assert "Traceback" not in r.output
     assert time.perf_counter() - t0 < 5.0  # refused before bounds or tuning
 
