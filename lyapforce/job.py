@@ -85,6 +85,7 @@ from lyapforce.runtime.progress import progress_bar
 from lyapforce.simulation.approach import CONTINUOUS_APPROACH_PERIOD
 from lyapforce.simulation.arm6 import Arm6Summary, simulate_arm6
 from lyapforce.simulation.campaign import CampaignResult, Uncertainty, run_campaign
+from lyapforce.simulation.campaign6 import Campaign6Result
 from lyapforce.simulation.simulate import (
     SimulationMetrics,
     simulate,
@@ -318,8 +319,9 @@ class JobResult:
         Stage 4: what failed the numpy re-check of the certificate (empty: it passed).
     runs : tuple of Run
         Stage 5: single simulations.
-    campaign : CampaignResult, optional
-        Stage 5: the campaign (:class:`lyapforce.simulation.campaign.CampaignResult`).
+    campaign : CampaignResult or Campaign6Result, optional
+        Stage 5: the campaign (:class:`lyapforce.simulation.campaign.CampaignResult`; a 6-DOF
+        problem's :class:`lyapforce.simulation.campaign6.Campaign6Result`).
     region : RegionGrid, optional
         Stage 6.
     beyond : Beyond, optional
@@ -355,7 +357,7 @@ class JobResult:
     force_rate: float | None = None
     certificate_failures: tuple[str, ...] = ()
     runs: tuple[Run, ...] = ()
-    campaign: CampaignResult | None = None
+    campaign: CampaignResult | Campaign6Result | None = None
     region: RegionGrid | None = None
     beyond: Beyond | None = None
     envelope: Envelope | None = None
@@ -636,10 +638,16 @@ def simulation_scope(sample_period: float) -> Scope:
     return SIMULATED if sample_period == 0 else dataclasses.replace(SIMULATED, time=TimeModel.SAMPLED)
 
 
-def _campaign_stage(problem: Problem, gains: Gains, rho: float | None, settings: JobSettings) -> CampaignResult | None:
+def _campaign_stage(problem: Problem, gains: Gains, rho: float | None,
+                    settings: JobSettings) -> CampaignResult | Campaign6Result | None:
     """Stage 5b: a small campaign over sampled uncertainty (:func:`lyapforce.simulation.campaign.run_campaign`)."""
-    if settings.campaign_runs <= 0 or problem.six_dof:
+    if settings.campaign_runs <= 0:
         return None
+    if problem.six_dof:  # the whole 6-joint arm (lyapforce.simulation.campaign6)
+        from lyapforce.simulation.campaign6 import run_campaign6
+
+        return run_campaign6(problem, gains, rho=rho, runs=settings.campaign_runs,
+                             workers=settings.campaign_workers, duration=settings.duration, show_progress=False)
     return run_campaign(
         problem,
         gains,
@@ -888,8 +896,8 @@ _SIMULATED6 = (("contact", "paper"), ("contact", "full"), ("unplanned", "paper")
 SIX_DOF_RUNS_NOTE = (
     "6-DOF problem: the whole 6-joint arm is simulated in x = (p, L·φ) in contact under the "
     "paper's law (16) and under full compensation (9)+(11), and from free space (unplanned "
-    "contact) under law (16); the campaign is not offered for the 6-joint arm yet (it is made "
-    "for the 3-coordinate model)."
+    "contact) under law (16); its campaign samples stiffness, plane tilt and the start in "
+    "position and orientation (no payload) of contact runs under law (16)."
 )
 
 

@@ -104,8 +104,13 @@ def test_report_json_is_six_dimensional_and_matches_its_schema(six_report) -> No
     # x∞'s last three coordinates are L·φ_d (12) in 6-D; f∞ = f_dn n with no moment
     assert s6["x_inf"][3:] == pytest.approx([0.1 * v for v in s6["phi_d"]], abs=1e-15)
     assert s6["f_inf"][3:] == [0.0, 0.0, 0.0]
-    assert doc["campaign"] is None
-    assert any("the campaign is not offered for the 6-joint arm" in n for n in doc["notes"])
+    # the campaign runs the whole arm too (lyapforce.simulation.campaign6), its runs and the
+    # peak force the first block quotes
+    camp = doc["campaign"]
+    assert camp["summary"]["runs"] == len(job.campaign.runs) == 4  # quick mode
+    assert SIX in camp["summary"]["coordinates"]
+    assert camp["peak_force"] == max(r.metrics.peak_force for r in job.campaign.runs if r.metrics is not None)
+    assert any("its campaign samples stiffness, plane tilt and the start" in n for n in doc["notes"])
     unplanned = doc["simulations"][2]["six_dof"]
     assert unplanned["scenario"] == "unplanned"
     assert job.runs[0].six_dof
@@ -122,7 +127,9 @@ def test_html_says_what_it_covers_in_six_dof(six_report) -> None:  # noqa: ANN00
     assert "sum in (28) runs over i = 1…6" in page
     sims = page[page.index('<section id="simulations">'):page.index('<section id="region">')]
     assert "The whole 6-joint arm" in sims
-    assert "and of the campaign" not in sims  # no campaign ran
+    assert "IK branch of every run and of the campaign" in sims
+    assert "the whole 6-joint arm, scenario 'contact'" in sims  # what the campaign sampled
+    assert "<td>final orientation error ‖φ − φ_d‖</td>" in sims[sims.index("worst over the campaign"):]
     assert "final orientation error ‖φ − φ_d‖" in sims
     assert "orientation error ‖φ − φ_d‖ (φ the rotation vector of R R₀ᵀ)" in sims  # the caption
     row = re.search(r"final orientation error ‖φ − φ_d‖ \(rad\)</td>(.*?)</tr>", sims)

@@ -20,6 +20,7 @@ from lyapforce.plant.bounds import BoundsResult, six_dof_document
 from lyapforce.simulation.approach import ApproachCheck, ApproachLimit
 from lyapforce.simulation.arm6 import Arm6Summary
 from lyapforce.simulation.campaign import CampaignSummary
+from lyapforce.simulation.campaign6 import Campaign6Summary
 from lyapforce.simulation.simulate import SimulationMetrics
 from lyapforce.spec import Gains, to_dict
 from lyapforce.status import GainSource, Scope, Verdict
@@ -55,7 +56,8 @@ def job_document(job: JobResult) -> dict[str, Any]:
     ``simulations`` (per run: scenario, controller, converged, lost_contact, the simulation's
     ``metrics`` including ``peak_force`` in N, ``scope``, the IK ``branch`` it ran on, and
     ``six_dof``, the 6-joint run's summary, or null),
-    ``campaign`` (the campaign's summary, ``peak_force``, ``scope``, ``branch``; null when none ran), ``linearised`` (each beyond-the-paper
+    ``campaign`` (the campaign's summary — a 6-DOF problem's
+    :class:`lyapforce.simulation.campaign6.Campaign6Summary` —, ``peak_force``, ``scope``, ``branch``; null when none ran), ``linearised`` (each beyond-the-paper
     result with its ``scope``), ``region_of_attraction`` (with its scope), ``envelope`` (the
     three numbers ``k_max_continuous``, ``k_max_sampled`` in N/m and ``approach_speed_max`` in
     m/s, the summary line, the details and the nonlinear checks, with its ``scope``; null when
@@ -283,8 +285,8 @@ def job_document_schema() -> dict[str, Any]:
         "branch": {"type": ["string", "null"]},
         "six_dof": {"anyOf": [_dataclass_schema(Arm6Summary), {"type": "null"}]},
     })
-    campaign = obj({"summary": _dataclass_schema(CampaignSummary), "peak_force": num, "scope": scope,
-                    "branch": {"type": ["string", "null"]}})
+    campaign = obj({"summary": {"anyOf": [_dataclass_schema(CampaignSummary), _dataclass_schema(Campaign6Summary)]},
+                    "peak_force": num, "scope": scope, "branch": {"type": ["string", "null"]}})
     linearised = obj({
         "exact_region": obj({
             "grid_points": {"type": "integer"}, "stable_count": {"type": "integer"},

@@ -16,6 +16,7 @@ from lyapforce.job import Beyond, JobResult, Run, envelope_scope_text
 from lyapforce.report._format import fmt, fmt_interval, fmt_vec, sensor_text
 from lyapforce.report.math import MathConversionError, prose, to_typst
 from lyapforce.report.wording import (
+    CAMPAIGN6_METRICS,
     CAMPAIGN_METRICS,
     CONTROLLER,
     POLYTOPIC_RATE_LABEL,
@@ -405,7 +406,7 @@ def _campaign(job: JobResult) -> dict[str, Any] | None:
         "sampled": campaign_sampled_text(c),
         "seconds": fmt(c.wall_time, 3),
         "worst": [{"name": label, "value": fmt(getattr(sm, attr)), "unit": unit}
-                  for attr, label, unit in CAMPAIGN_METRICS],
+                  for attr, label, unit in (CAMPAIGN6_METRICS if getattr(c, "dof", 3) == 6 else CAMPAIGN_METRICS)],
     }
 
 

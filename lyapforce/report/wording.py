@@ -28,6 +28,7 @@ __all__ = [
     "CONTROLLER",
     "RUN_METRICS",
     "CAMPAIGN_METRICS",
+    "CAMPAIGN6_METRICS",
     "block_description",
     "campaign_sampled_text",
     "design_texts",
@@ -84,6 +85,21 @@ CAMPAIGN_METRICS: tuple[tuple[str, str, str], ...] = (
     ("worst_force_overshoot", "force overshoot", "N"),
     ("worst_settling_time", "settling time (runs that settled)", "s"),
     ("unsettled", "runs that never settled", ""),
+    ("max_contact_losses", "contact losses in one run", ""),
+    ("runs_lost_contact", "runs that lost contact at least once", ""),
+    ("worst_max_penetration", "largest penetration", "m"),
+    ("diverged", "diverged runs", ""),
+    ("errors", "runs that failed to start", ""),
+)
+
+#: (attribute of lyapforce.simulation.campaign6.Campaign6Summary, label, unit) a 6-DOF report shows.
+CAMPAIGN6_METRICS: tuple[tuple[str, str, str], ...] = (
+    ("worst_final_force_error", "final force error", "N"),
+    ("worst_final_force_rel_error", "final relative force error", ""),
+    ("worst_distance_to_equilibrium", "distance to x∞ (12) in x = (p, L·φ)", "m"),
+    ("worst_position_error", "final position error ‖p − p∞‖", "m"),
+    ("worst_orientation_error", "final orientation error ‖φ − φ_d‖", "rad"),
+    ("worst_force_overshoot", "force overshoot", "N"),
     ("max_contact_losses", "contact losses in one run", ""),
     ("runs_lost_contact", "runs that lost contact at least once", ""),
     ("worst_max_penetration", "largest penetration", "m"),
@@ -173,14 +189,23 @@ def campaign_sampled_text(c: Any) -> str:
 
     Parameters
     ----------
-    c : CampaignResult
-        :class:`lyapforce.simulation.campaign.CampaignResult`.
+    c : CampaignResult or Campaign6Result
+        :class:`lyapforce.simulation.campaign.CampaignResult` (or a 6-DOF problem's
+        :class:`lyapforce.simulation.campaign6.Campaign6Result`).
 
     Returns
     -------
     str
     """
     unc = c.uncertainty
+    if getattr(c, "dof", 3) == 6:  # the whole 6-joint arm: no payload, a start in position and orientation
+        return (
+            ("stiffness k log-uniform in [k_min, k_max], " if unc.stiffness else "")
+            + f"plane tilt up to {unc.tilt_max_deg:g}°, tangential start offset up to "
+            f"{unc.tangential_offset_max:g} m, start orientation φ − φ_d up to ±{unc.orientation_offset_max:g} rad "
+            f"per component, no payload; the whole 6-joint arm, scenario {c.scenario!r}, controller "
+            f"{c.controller!r}, {c.workers} worker(s), {c.duration:g} s each"
+        )
     return (
         ("stiffness k log-uniform in [k_min, k_max], " if unc.stiffness else "")
         + f"plane tilt up to {unc.tilt_max_deg:g}°, payload up to {unc.payload_max:g} kg, "

@@ -225,7 +225,7 @@ Verified: *#d.certificate.verified*.
 #if d.simulations.six_dof [The whole 6-joint arm with the designed gains in $x = (p, L phi)$
 (Pinocchio's dynamics), contact force from the unilateral plane (8) at the tool frame's origin. The
 paper's law (16) is compared with the full-compensation parallel law (9)+(11), and the arm also
-starts in free space (unplanned contact). The campaign is not offered for the 6-joint arm yet.] else [The arm with the designed gains, contact force from the
+starts in free space (unplanned contact). The campaign runs the whole 6-joint arm too.] else [The arm with the designed gains, contact force from the
 unilateral plane (8). The paper's law (16) is compared with the full-compensation parallel law (9)+(11).]
 
 #text(8.5pt, fill: luma(70))[Scope: #d.simulation_scope]
