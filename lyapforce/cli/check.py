@@ -74,7 +74,7 @@ SLACK_UNITS = {"41": "N·s/m", "42": "1/s", "43": "N/m"}
 
 
 
-def render_check(res: CheckResult, *, per_unit_stiffness: bool = False) -> str:
+def render_check(res: CheckResult, *, per_unit_stiffness: bool = False, m: int = 3) -> str:
     """Human-readable summary of a :class:`~lyapforce.analysis.conditions.CheckResult`.
 
     Parameters
@@ -84,6 +84,9 @@ def render_check(res: CheckResult, *, per_unit_stiffness: bool = False) -> str:
     per_unit_stiffness : bool
         No stiffness range was given: the k-scaled blocks were checked at k = 1 N/m, which
         the text says with why that covers every k > 0.
+    m : int
+        The operational coordinates' number (6 for the whole arm): the −V̇ bound is
+        ``Q₃₈ ⊗ I_m``, whose eigenvalues are Q₃₈'s whatever m.
 
     Returns
     -------
@@ -105,10 +108,11 @@ def render_check(res: CheckResult, *, per_unit_stiffness: bool = False) -> str:
             f"({eq})  {'yes' if c.holds else 'NO':<6} {num(c.slack) + ' ' + SLACK_UNITS[eq]:<20} "
             f"{c.relative_slack:<9.4g} {CONDITION_TEXT[eq]}"
         )
+    m_coords = m
     m = res.margins
     lines += [
         "",
-        f"dissipation margin μ = λ_min(Q₃₈ ⊗ I₃) = {num(m.dissipation)} (mixed units)",
+        f"dissipation margin μ = λ_min(Q₃₈ ⊗ I{'₆' if m_coords == 6 else '₃'}) = {num(m.dissipation)} (mixed units)",
         f"scaled dissipation μ_s = λ_min(D⁻¹Q₃₈D⁻¹), D = diag(1, ρ): {num(m.dissipation_scaled)} N·s/m",
         f"robustness γ* = {robustness_text(res)}",
         *_robustness_at_rho_used(res),
@@ -315,7 +319,8 @@ def check_command(
         covers = None if pb is None else coverage_text(pb.result, gains.kp)
         typer.echo(render_headline(res, lin, stiffness, kind=kind, problem=problem, region=region, covers=covers))
         typer.echo("")
-        typer.echo(render_check(res, per_unit_stiffness=stiffness is None))
+        six = pb is not None and pb.result.coordinates is not None
+        typer.echo(render_check(res, per_unit_stiffness=stiffness is None, m=6 if six else 3))
         typer.echo("")
         typer.echo(render_linearized(lin))
     if not res.certified:
