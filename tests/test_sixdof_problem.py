@@ -235,7 +235,8 @@ def test_check_cli_states_the_coordinates_and_the_rotational_stiffness(example_b
     assert "6-DOF: position and orientation, coordinates x = (p, L·φ)" in r.output
     assert "L = 0.1 m, R₀ = rotation vector (3.14159, 0, 0) rad" in r.output
     assert "k_P·L² = 50 N·m/rad" in r.output  # 5000 N/m × (0.1 m)²
-    assert "λ_min(Q₃₈ ⊗ I₆)" in r.output and "⊗ I₃" not in r.output  # the −V̇ bound at m = 6
+    assert "λ_min(Q₃₈ ⊗ I₆)" in r.output  # the −V̇ bound at m = 6
+    assert "at m = 6 each block below is the one printed ⊗ I₆ instead of ⊗ I₃" in r.output
     r = runner.invoke(app, ["check", str(EXAMPLE), *gains, "--json"])
     doc = json.loads(r.stdout)
     assert doc["six_dof"]["rotational_stiffness"] == pytest.approx(5000 * 0.1 ** 2, rel=1e-15)

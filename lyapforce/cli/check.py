@@ -120,6 +120,9 @@ def render_check(res: CheckResult, *, per_unit_stiffness: bool = False, m: int =
         f"certificate (numpy eigvalsh; passes when λ_min(D^(−1/2) M D^(−1/2)) ≥ {num(res.certificate.rtol)}, "
         "D = diag(M)):",
     ]
+    if m_coords == 6:
+        lines.append("  (at m = 6 each block below is the one printed ⊗ I₆ instead of ⊗ I₃: the same "
+                     "eigenvalues, each twice as often)")
     if per_unit_stiffness:
         lines.append(f"  {PER_UNIT_STIFFNESS_NOTE}")
     scaled = res.certificate.scaled_eigenvalues
