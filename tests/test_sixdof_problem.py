@@ -330,3 +330,16 @@ def test_error_ball_leaving_the_pose_box_through_the_orientation_is_noted(exampl
     inside = problem_from_dict(_six(task={"orientation": [0.04, 0.0, 0.0]}))
     pb = problem_bounds(inside, show_progress=False)
     assert not any("error ball" in n for n in pb.result.notes)
+
+
+def test_check_without_gains_is_refused_before_the_bounds(monkeypatch: pytest.MonkeyPatch) -> None:
+    import lyapforce.cli.check as check_cli
+
+    def no_bounds(*a, **k):  # noqa: ANN002, ANN003, ANN202 - the work that must not start
+        raise AssertionError("the bounds were computed before the missing gains were refused")
+
+    monkeypatch.setattr(check_cli, "problem_bounds", no_bounds)
+    r = runner.invoke(app, ["check", str(EXAMPLE)])
+    assert r.exit_code == 2, r.output
+    assert "--kp" in r.output and "[gains]" in r.output
+    assert "Traceback" not in r.output
