@@ -50,8 +50,12 @@ def test_python_dash_m_works():
         (["campaign", "--runs", "0"], "error: invalid value for '--runs': "),
         (["check", "a.toml", "b.toml"], "error: got unexpected extra argument"),
         (["simulate", "--scenario"], "error: option '--scenario' requires an argument"),
+        # an option a user may expect (tune designs the gains): what to do, not click's guesses
+        (["tune", "--kp", "100"], "error: no such option: --kp: tune designs the gains and takes none; "
+                                  "check given gains with `lyapforce check --kp"),
     ],
-    ids=["root-option", "command", "option", "not-a-number", "below-min", "extra-argument", "missing-value"],
+    ids=["root-option", "command", "option", "not-a-number", "below-min", "extra-argument", "missing-value",
+         "tune-gain"],
 )
 def test_a_parse_error_is_one_plain_line_with_exit_code_2(args, says):
     """The parser's errors read like every other input error: one `error: ...` line, exit 2."""

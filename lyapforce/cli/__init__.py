@@ -44,6 +44,23 @@ class _PlainUsageError(_UsageError):
         typer.echo(f"error: {text}{hint}.", file=file, err=True)
 
 
+#: (command, option) -> what to do instead, for an option a user may expect a command to take.
+_OPTION_HINTS = {
+    **{("tune", flag): "tune designs the gains and takes none; check given gains with `lyapforce check "
+       "--kp … --kd … --kf … --ki …`, or narrow the search with the problem's [limits] table"
+       for flag in ("--kp", "--kd", "--kf", "--ki")},
+}
+
+
+def _usage_message(exc: Any) -> str:
+    """Click's message, or for an option a command does not take but a user may expect, what to do."""
+    if type(exc).__name__ == "NoSuchOption" and exc.ctx is not None:
+        hint = _OPTION_HINTS.get((exc.ctx.command.name, getattr(exc, "option_name", "")))
+        if hint is not None:
+            return f"no such option: {exc.option_name}: {hint}"
+    return str(exc.format_message())
+
+
 @contextlib.contextmanager
 def _plain_usage_errors() -> Iterator[None]:
     try:
@@ -52,7 +69,7 @@ def _plain_usage_errors() -> Iterator[None]:
         # A bare `lyapforce` raises NoArgsIsHelpError to print the help page: left as it is.
         if isinstance(exc, _PlainUsageError) or type(exc).__name__ == "NoArgsIsHelpError":
             raise
-        raise _PlainUsageError(exc.format_message(), exc.ctx) from None
+        raise _PlainUsageError(_usage_message(exc), exc.ctx) from None
 
 
 class _Group(TyperGroup):
