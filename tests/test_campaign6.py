@@ -67,7 +67,10 @@ def test_same_seed_same_runs_on_every_executor(problem6) -> None:  # noqa: ANN00
     assert [_outcome(r) for r in a.runs] == [_outcome(r) for r in b.runs] == [_outcome(r) for r in pool.runs]
     assert [r.sample.index for r in pool.runs] == [0, 1, 2]
     assert (a.scheduler, pool.scheduler, pool.workers) == ("local", "processes", 2)
-    assert all(r.error is None and r.metrics.engine == "compiled" for r in a.runs)
+    # one engine for every run (compiled when its kernel is cached, else the Python loop: the
+    # runs, engine included, are the same on every executor, checked above)
+    assert all(r.error is None for r in a.runs)
+    assert len({r.metrics.engine for r in [*a.runs, *pool.runs]}) == 1
 
 
 def test_runs_differ_across_seeds(problem6) -> None:  # noqa: ANN001

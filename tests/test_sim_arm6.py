@@ -106,7 +106,7 @@ def test_refuses_a_three_dof_problem_and_bad_steps() -> None:
 
 
 @pytest.mark.slow  # bounds of the 6×6 B over the pose box (about 15 s of CPU) or a 5 s run
-def test_simulate_cli_json_on_the_six_dof_problem() -> None:
+def test_simulate_cli_json_on_the_six_dof_problem(tmp_path: Path) -> None:
     runner = CliRunner()
     gains = ["--kp", "5000", "--kd", "500", "--kf", "0", "--ki", "4"]
     r = runner.invoke(app, ["simulate", str(EXAMPLE), *gains, "--duration", "4", "--json"])
@@ -118,8 +118,14 @@ def test_simulate_cli_json_on_the_six_dof_problem() -> None:
     assert s["coordinates"]["rotational_stiffness"] == pytest.approx(50.0, rel=1e-15)
     assert "6-DOF: position and orientation, coordinates x = (p, L·φ)" in doc["coordinates_text"]
     assert math.isfinite(s["real_time_factor"]) and s["real_time_factor"] > 0
-    r = runner.invoke(app, ["simulate", str(EXAMPLE), *gains, "--controller", "full"])
-    assert r.exit_code == 2 and "--controller" in r.output
+    plot = tmp_path / "full.png"
+    r = runner.invoke(app, ["simulate", str(EXAMPLE), *gains, "--controller", "full", "--duration", "0.2",
+                            "--plot", str(plot)])
+    assert r.exit_code == 0, r.output
+    assert "contact scenario, full compensation (9)+(11)" in r.output
+    assert plot.stat().st_size > 10_000  # the figure of the run (its panels are tested in test_report6)
+    r = runner.invoke(app, ["simulate", str(EXAMPLE), *gains, "--scenario", "setpoint"])
+    assert r.exit_code == 2 and "--scenario setpoint" in r.output
     r = runner.invoke(app, ["simulate", str(EXAMPLE), *gains, "--duration", "0.2"])
     assert r.exit_code == 0, r.output
     assert "6-DOF: position and orientation, coordinates x = (p, L·φ)" in r.output
