@@ -17,6 +17,11 @@ Rows:
   (:func:`lyapforce.plant.bounds.phi_unit`) against a per-point Python loop over the same
   directions and ascent; ratio = loop / vectorised.
 
+* 6-DOF (issue 21): ``compute_pose_bounds`` of the whole 6-joint UR5 over the pose box of
+  ``examples/ur5_6dof.toml`` (10 cm × 10 cm × 6 cm × ±0.15 rad, 589 points + refinement), worst
+  over the eight branches (forked, one process per core): wall time, target ≤ 5 s; ratio =
+  worst / one branch (the project against itself), the CPU of one branch in the note.
+
 Each timing is the best of a few repetitions.
 """
 
@@ -32,6 +37,7 @@ from lyapforce.plant.robots import ur5
 from lyapforce.spec import default_problem
 
 TARGET_WORST_S = 8.0
+TARGET_6DOF_S = 5.0
 
 TARGET_S = 2.0
 H = 1e-6  # m, central-difference step
@@ -142,6 +148,8 @@ def rows() -> list[Row]:
         )
     )
 
+    out.append(_row_6dof())
+
     rng = np.random.default_rng(0)
     lo, hi = np.array(ws.lower), np.array(ws.upper)
     Ds, qg = [], None
@@ -163,3 +171,36 @@ def rows() -> list[Row]:
         )
     )
     return out
+
+
+def _row_6dof() -> Row:
+    """The 6×6 bounds of the whole UR5 over the example's pose box, worst over its branches."""
+    import time
+    from dataclasses import replace
+    from pathlib import Path
+
+    from lyapforce.plant.bounds import compute_pose_bounds
+    from lyapforce.plant.operational import load_arm6
+    from lyapforce.spec import load_problem
+
+    problem = load_problem(Path(__file__).resolve().parents[1] / "examples" / "ur5_6dof.toml")
+    box = problem.pose_box()
+    arm = load_arm6(problem.robot, box.coordinates)
+    one = replace(box, workspace=replace(box.workspace, branch="left_down_noflip"))
+    compute_pose_bounds(arm, one, show_progress=False)  # warm-up (imports, Pinocchio data)
+    c0 = time.process_time()
+    t_one, _ = _best(lambda: compute_pose_bounds(arm, one, show_progress=False), repeat=1)
+    cpu_one = time.process_time() - c0
+    t_worst, worst = _best(lambda: compute_pose_bounds(arm, box, show_progress=False), repeat=2)
+    return Row(
+        name="bounds 6-DOF: UR5 pose box of examples/ur5_6dof.toml, worst over 8 branches",
+        value=t_worst,
+        unit="s",
+        target=f"<= {TARGET_6DOF_S:g} s",
+        met=t_worst <= TARGET_6DOF_S,
+        ratio=t_worst / t_one,
+        self_peer=True,
+        note=f"ratio = worst / one branch ({t_one:.3g} s wall, {cpu_one:.3g} s CPU); branches forked on the "
+        f"cores; lambda_max {worst.lambda_max:.4g} kg on {worst.lambda_max_at.branch}, "
+        f"{len(worst.branches)} branches",
+    )
