@@ -87,3 +87,17 @@ def test_a_worker_runs_its_own_work_in_itself() -> None:
     daemon.start()
     assert queue.get(timeout=30) == [2, 3]
     daemon.join(timeout=30)
+
+
+def test_workers_run_one_blas_thread() -> None:
+    """Forked workers limit their BLAS to one thread (threadpoolctl): they fill the cores already."""
+    import numpy  # noqa: F401 - its BLAS is what the workers limit
+    from threadpoolctl import threadpool_info
+
+    from lyapforce.runtime.forkmap import fork_map
+
+    def threads(_i: int) -> list[int]:
+        return [lib["num_threads"] for lib in threadpool_info() if lib.get("user_api") == "blas"]
+
+    out = fork_map(threads, [(0,), (1,)], workers=2)
+    assert all(t == [1] * len(t) and t for t in out), out

@@ -28,7 +28,7 @@ import warnings
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
-__all__ = ["fork_map", "fork_workers", "end_pool", "worker_init"]
+__all__ = ["fork_map", "fork_workers", "end_pool", "worker_init", "single_blas_thread"]
 
 T = TypeVar("T")
 
@@ -102,6 +102,19 @@ def worker_init(parent: int) -> None:
             pass
     if os.getppid() != parent:
         os._exit(1)
+    single_blas_thread()
+
+
+def single_blas_thread() -> None:
+    """Limit the BLAS/OpenMP libraries of this process to one thread (threadpoolctl).
+
+    Forked workers fill the cores already, and the matrices here are small, where a BLAS's own
+    threads only contend with the other workers: the 6-DOF bounds of ``examples/ur5_6dof.toml``
+    (eight branches on two workers) took 6.0 s with OpenBLAS's threads and 4.8 s with one.
+    """
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)  # the limits hold for the process's life (nothing restores them)
 
 
 def _call(args: tuple) -> tuple[Any, list[tuple[type[Warning], str]]]:
