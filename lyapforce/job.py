@@ -887,12 +887,11 @@ class SideBySide:
     wall_seconds: float
 
 
+#: The runs of stage 5a (scenario, controller); a 6-DOF problem runs the same on the whole
+#: 6-joint arm (:func:`_run_one`).
 _SIMULATED = (("contact", "paper"), ("contact", "full"), ("unplanned", "paper"))
-#: The runs of a 6-DOF problem, as the 3-coordinate ones: the whole 6-joint arm in contact under
-#: law (16) and under full compensation (9)+(11), and unplanned contact under law (16).
-_SIMULATED6 = (("contact", "paper"), ("contact", "full"), ("unplanned", "paper"))
 
-#: Said in a 6-DOF report: what its simulations and campaign do not cover yet.
+#: Said in a 6-DOF report: what its simulations and campaign are.
 SIX_DOF_RUNS_NOTE = (
     "6-DOF problem: the whole 6-joint arm is simulated in x = (p, L·φ) in contact under the "
     "paper's law (16) and under full compensation (9)+(11), and from free space (unplanned "
@@ -915,10 +914,9 @@ def _side_by_side(
     from lyapforce.simulation import fastsim as _fastsim
 
     _fastsim.prepare(0)  # loaded here when cached on disk, so that the workers inherit it
-    simulated = _SIMULATED6 if problem.six_dof else _SIMULATED
     tasks: list[tuple[str, Callable[[list[str]], Any]]] = [
         ("simulations", lambda nt, sc=sc, ct=ct: _run_one(sim_problem, made, settings, robot, sc, ct))
-        for sc, ct in simulated
+        for sc, ct in _SIMULATED
     ]
     nr = len(tasks)
     tasks.append(("beyond", lambda nt: _beyond_stage(problem, pb, made.gains, region, settings, kind,
