@@ -914,6 +914,14 @@ def _side_by_side(
     from lyapforce.simulation import fastsim as _fastsim
 
     _fastsim.prepare(0)  # loaded here when cached on disk, so that the workers inherit it
+    if problem.six_dof:  # the 6-joint core, compiled when the job's runs and campaign repay it
+        from lyapforce.simulation.arm6 import DEFAULT_STEP, prepare6
+
+        sim = sim_problem.simulation
+        per_run = (sim.duration if settings.duration is None else settings.duration) / (
+            sim.sample_period if sim.sample_period > 0 else DEFAULT_STEP)
+        paper_runs = sum(ct == "paper" for _, ct in _SIMULATED) + settings.campaign_runs
+        prepare6(sim_problem, made.gains, robot, int(per_run * paper_runs))
     tasks: list[tuple[str, Callable[[list[str]], Any]]] = [
         ("simulations", lambda nt, sc=sc, ct=ct: _run_one(sim_problem, made, settings, robot, sc, ct))
         for sc, ct in _SIMULATED

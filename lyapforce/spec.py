@@ -1539,23 +1539,21 @@ class Problem:
 
 
     def _check_six_dof_digital(self) -> None:
-        """A 6-DOF digital loop: ZOH at T with an ideal sensor and the printed integral only.
+        """A 6-DOF loop, continuous or digital (ZOH at T): an ideal sensor and the printed integral only.
 
-        The sampled-data analysis of a 6-DOF problem is the 3-coordinate one with the 6×6
-        bounds (for B aligned with n the loop splits into the same normal and tangential
-        channels; :mod:`lyapforce.analysis.digital_loop`), and it models every sensor and
-        variant; the 6-joint simulation (:mod:`lyapforce.simulation.arm6`) holds the law's
-        torque over T but has no sensor chain, integral variant, ramp or computation delay yet,
-        so a problem asking for them is refused rather than simulated without them.
+        The sampled-data analysis and the envelope of a 6-DOF problem are the 3-coordinate ones
+        with the 6×6 bounds (for B aligned with n the loop splits into the same normal and
+        tangential channels; :mod:`lyapforce.analysis.digital_loop`), and they model every
+        sensor and variant; the 6-joint simulation (:mod:`lyapforce.simulation.arm6`) has no
+        sensor chain, integral variant, set-point ramp or computation delay yet, so a problem
+        asking for them is refused rather than analysed with them and simulated without them.
         """
-        if self.simulation.sample_period == 0.0:
-            return
         s = self.sensor
         if s.cutoff_hz is not None or s.delay_samples or s.noise_std:
             raise SpecError(
                 "sensor",
-                "a 6-DOF problem simulates its digital loop with an ideal force sensor only (the 6-joint "
-                "simulation has no filter, delay or noise model yet); remove the [sensor] table.",
+                "a 6-DOF problem's loop has an ideal force sensor only (the 6-joint simulation has no "
+                "filter, delay or noise model yet); remove the [sensor] table.",
             )
         c = self.controller
         asked = [k for k, v in (("integral", c.integral != "always"),
@@ -1564,9 +1562,10 @@ class Problem:
         if asked:
             raise SpecError(
                 f"controller.{asked[0]}",
-                "a 6-DOF problem's digital loop is the law (16) as printed, with the command applied at the "
-                "sample it is computed from (the 6-joint simulation has no integral variant, set-point ramp "
-                f"or computation delay yet); remove controller.{', controller.'.join(asked)}.",
+                "a 6-DOF problem's law is (16) as printed, the integral always running, with no set-point "
+                "ramp and (digital) the command applied at the sample it is computed from: the 6-joint "
+                "simulation has no integral variant, ramp or computation delay yet, so the analyses would "
+                f"describe a loop it does not run; remove controller.{', controller.'.join(asked)}.",
             )
 
 

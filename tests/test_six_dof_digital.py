@@ -111,7 +111,11 @@ def test_a_six_dof_problem_takes_a_sample_period():
     ("controller", {"approach_speed_limit": 0.02}, "controller.approach_speed_limit"),
     ("controller", {"computation_delay": 1}, "controller.computation_delay"),
 ])
-def test_what_the_six_joint_simulation_does_not_model_is_refused(table, values, field):
+@pytest.mark.parametrize("period", [0.001, 0.0], ids=["digital", "continuous"])
+def test_what_the_six_joint_simulation_does_not_model_is_refused(table, values, field, period):
+    # continuous too: the envelope would analyse a variant the 6-joint simulation does not run
+    d = _six_dof(**{table: values})
+    d["simulation"]["sample_period"] = period
     with pytest.raises(SpecError, match=field.replace(".", r"\.")) as info:
-        problem_from_dict(_six_dof(**{table: values}))
+        problem_from_dict(d)
     assert "6-DOF" in info.value.message

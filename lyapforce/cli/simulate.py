@@ -405,7 +405,8 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: 
             ("contact losses", num(s.contact_losses)),
             ("diverged", "yes" if s.diverged else "no"),
             ("simulated / wall time", f"{s.duration:.4g} s / {s.wall_time:.3g} s "
-                                      f"(real-time factor {s.real_time_factor:.3g})"),
+                                      f"(real-time factor {s.real_time_factor:.3g}, "
+                                      f"{'the compiled core' if s.engine == 'compiled' else 'the Python loop'})"),
         ]),
     ]))
     if choice.note:

@@ -54,7 +54,7 @@ from lyapforce.runtime.options import merged_options
 from lyapforce.simulation.simulate import RunEnd, SimulationMetrics, run_metrics
 from lyapforce.spec import Gains, Problem
 
-__all__ = ["Arm6Summary", "Arm6Result", "simulate_arm6", "law16_operational", "equilibrium6", "CONTROLLERS6", "SCENARIOS6",
+__all__ = ["Arm6Summary", "Arm6Result", "simulate_arm6", "law16_operational", "equilibrium6", "CONTROLLERS6", "SCENARIOS6", "prepare6",
            "DEFAULT_STEP", "DEFAULT_TANGENTIAL_OFFSET", "DEFAULT_ORIENTATION_OFFSET"]
 
 #: RK4 step of a continuous-time run, s (1 kHz).
@@ -250,7 +250,9 @@ class Arm6RunOptions:
     orientation_offset : (3,) float
         rad.
     record_every : int
-        Keep every this many steps in the trajectories.
+        Keep every this many steps in the trajectories (default 1: every step, so that the
+        peak force, overshoot and penetration of the metrics are those of every step, as the
+        summary's own counts are).
     scenario : {"contact", "unplanned"}
         ``contact``: the start at rest on the undeformed plane; ``unplanned``: at rest in free
         space, ``simulation.start_offset`` off the plane along −n (x_d lies behind it), as the
@@ -266,7 +268,7 @@ class Arm6RunOptions:
         ``compiled``: the numba loop of :mod:`lyapforce.simulation.fastsim6` (compiled on first
         use, then cached on disk); ``python``: the reference loop here; ``auto``: compiled when
         its kernel is already compiled or cached, or when the run is long enough to repay the
-        compile (:data:`lyapforce.simulation.fastsim.COMPILE_WORTH_SAMPLES` steps).
+        compile (:data:`lyapforce.simulation.fastsim6.COMPILE_WORTH_STEPS6` steps).
     """
 
     duration: float | None = None
@@ -276,7 +278,7 @@ class Arm6RunOptions:
     stiffness: float | None = None
     tangential_offset: float = DEFAULT_TANGENTIAL_OFFSET
     orientation_offset: tuple[float, float, float] = DEFAULT_ORIENTATION_OFFSET
-    record_every: int = 10
+    record_every: int = 1
     scenario: str = "contact"
     controller: str = "paper"
     desired_mass: float | None = None
@@ -536,9 +538,40 @@ def _python_loop6(arm: Arm6, gains: Gains, task: _Task6, common: dict[str, Any],
                    L=arm.L, max_pen=max_pen, losses=losses, diverged=diverged)
 
 
+def prepare6(problem: Problem, gains: Gains, arm: Arm6, steps: int, branch: str | None = None) -> bool:
+    """Load the compiled 6-joint core into this process (forked workers inherit it), compiling it
+    first when ``steps`` of 6-joint runs to come repay the compile.
+
+    Parameters
+    ----------
+    problem, gains, arm
+        A 6-DOF problem, gains and its arm (one step of a run loads the kernel).
+    steps : int
+        Integration steps of the runs the caller is about to make, all together.
+    branch : str, optional
+        IK branch of that step's start (default: the problem's simulation branch).
+
+    Returns
+    -------
+    bool
+        Whether the compiled core is loaded (``engine="auto"`` will use it).
+    """
+    from lyapforce.simulation import fastsim6
+
+    if fastsim6.unsupported_reason6(arm) is not None:
+        return False
+    if not (fastsim6.is_ready6() or int(steps) >= fastsim6.COMPILE_WORTH_STEPS6):
+        return False
+    try:  # one step on the compiled engine loads (or compiles) the kernel into this process
+        simulate_arm6(problem, gains, arm=arm, branch=branch, duration=DEFAULT_STEP, sample_period=0.0,
+                      engine="compiled")
+    except LyapforceError:  # a start the arm cannot reach is left to the runs, which report it
+        return fastsim6.is_ready6()
+    return True
+
+
 def _engine6(engine: str, arm: Arm6, steps: int) -> str:
     """The loop a 6-DOF run uses (see :class:`Arm6RunOptions`)."""
-    from lyapforce.simulation import fastsim as _fs
     from lyapforce.simulation import fastsim6
 
     if engine == "python":
@@ -548,7 +581,7 @@ def _engine6(engine: str, arm: Arm6, steps: int) -> str:
         if engine == "compiled":
             raise SpecError("engine", f"{reason}; use engine = 'python' (or 'auto').")
         return "python"
-    if engine == "compiled" or fastsim6.is_ready6() or steps >= _fs.COMPILE_WORTH_SAMPLES:
+    if engine == "compiled" or fastsim6.is_ready6() or steps >= fastsim6.COMPILE_WORTH_STEPS6:
         return "compiled"
     return "python"
 

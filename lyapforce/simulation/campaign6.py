@@ -31,7 +31,6 @@ with x∞ of (12) for the run's own stiffness and plane.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import math
 import time
@@ -547,17 +546,10 @@ def summarize6(runs: Sequence[Campaign6Run], *, coordinates: str = "") -> Campai
 # --------------------------------------------------------------------------- campaign
 def _prepare6(problem: Problem, gains: Gains, samples: Sequence[Campaign6Sample], kwargs: dict[str, Any]) -> None:
     """Load the arm here (forked workers inherit it) and the compiled 6-joint core when it is
-    cached or the campaign repays its compile (the rule of ``simulate_arm6(engine="auto")``)."""
-    from lyapforce.simulation import fastsim, fastsim6
+    cached or the campaign repays its compile (:func:`lyapforce.simulation.arm6.prepare6`)."""
+    from lyapforce.simulation.arm6 import prepare6
 
-    arm = _arm6(problem)
-    steps = len(samples) * _steps6(problem, kwargs)
-    if fastsim6.unsupported_reason6(arm) is None and (fastsim6.is_ready6() or steps >= fastsim.COMPILE_WORTH_SAMPLES):
-        # one step on the compiled engine loads (or compiles) the kernel into this process; a
-        # nominal start the arm cannot reach is left to the runs, which report it each
-        with contextlib.suppress(LyapforceError):
-            simulate_arm6(problem, gains, arm=arm, branch=kwargs["branch"], duration=_continuous_step(problem),
-                          sample_period=0.0, engine="compiled")
+    prepare6(problem, gains, _arm6(problem), len(samples) * _steps6(problem, kwargs), branch=kwargs["branch"])
 
 
 def _steps6(problem: Problem, kwargs: dict[str, Any]) -> int:

@@ -24,7 +24,14 @@ import numpy as np
 from lyapforce.errors import interrupted
 from lyapforce.simulation import fastsim as _fs
 
-__all__ = ["Run6", "Record6", "arm6_model", "unsupported_reason6", "pose6", "run6", "is_ready6"]
+__all__ = ["Run6", "Record6", "arm6_model", "unsupported_reason6", "pose6", "run6", "is_ready6",
+           "COMPILE_WORTH_STEPS6"]
+
+#: Integration steps of 6-joint runs that repay compiling this core (``engine="auto"``): the
+#: compile took 31 s on the 2-core machine and the Python loop 1.4 ms a step (0.7× real time at
+#: 1 ms), so about 22,000 steps of the Python loop pay for it; compiled, a step costs 17 µs. The
+#: compiled kernel is cached on disk, so the compile is paid once per installation.
+COMPILE_WORTH_STEPS6 = 25_000
 
 Array = np.ndarray
 
