@@ -723,6 +723,8 @@ def _beyond_stage(
     """
     env = problem.environment
     notes: list[str] = []
+    if problem.six_dof:
+        notes.append(SIX_DOF_BEYOND_NOTE)
     rc = region_comparison(pb, env, region.grid)
     lv = linearized_verdict(gains, pb, env)
     if lv.lambda_min_assumed:
@@ -861,7 +863,9 @@ FULL_COMPENSATION_NOTE = (
     "paper's law (16) only. Under (9)+(11) with perfect compensation the normal loop is "
     "m_d s^3 + k_D s^2 + (k_P + k_F k) s + k_I k (from (10), (11), (6)), stable only if "
     "k_D (k_P + k_F k) > m_d k_I k; under (16) it is beta s^3 + k_D s^2 + (k_P + (1 + k_F) k) s + k_I k, "
-    "where the contact force, not cancelled, adds k. With small k_F the first can fail where the second holds."
+    "where the contact force, not cancelled, adds k. With small k_F the first is stable by a narrower "
+    "margin, or not at all, where the second holds: the run may be unstable, or stable but slower and "
+    "less damped, overshooting and losing contact after the impact (its metrics above say which)."
 )
 
 #: The stages :func:`run_job` runs side by side (they depend on the design and the region only).
@@ -890,6 +894,14 @@ class SideBySide:
 #: The runs of stage 5a (scenario, controller); a 6-DOF problem runs the same on the whole
 #: 6-joint arm (:func:`_run_one`).
 _SIMULATED = (("contact", "paper"), ("contact", "full"), ("unplanned", "paper"))
+
+#: Said in a 6-DOF report's "Beyond the paper": which loop its linearised results are of.
+SIX_DOF_BEYOND_NOTE = (
+    "6-DOF problem: these linearised results are those of the 3-coordinate loop with the bounds of "
+    "the 6×6 B. For B = βI (and B aligned with n) the 6-D loop splits into that loop's normal and "
+    "tangential channels, so the exact region, the SDP and the sample period cover it; the "
+    "eigenvalue search samples 3×3 B, not the 6×6 B that couples position and orientation."
+)
 
 #: Said in a 6-DOF report: what its simulations and campaign are.
 SIX_DOF_RUNS_NOTE = (

@@ -1499,8 +1499,12 @@ class Problem:
             raise SpecError(
                 "bounds",
                 "a 6-DOF problem ([robot] dof = 6) takes its bounds of the 6×6 B from the pose box "
-                "([workspace] with reference_orientation, orientation_box, length_scale); remove [bounds].",
+                "([workspace] with reference_orientation, orientation_box, length_scale); remove [bounds] "
+                "(or the --lambda-max, --phi and --lambda-min flags, which give one).",
             )
+        if self.robot is not None and self.robot.payload:
+            raise SpecError("robot.payload", "a payload on the 6-joint model is not supported yet; give 0 "
+                            "(or dof = 3 for the 3-joint model, which takes one).")
         ws = self.workspace
         assert ws is not None  # checked above: a [robot] problem without [bounds] has a [workspace]
         if ws.method != "sampled":

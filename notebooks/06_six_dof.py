@@ -80,7 +80,8 @@ print(f"worst case: λ_m = {result.lambda_min:.4g} kg, λ_M = {result.lambda_max
 # Each branch's bounds, and the eigenvalues of B(x) at a few hundred poses of the box on the
 # branch of the largest λ_M (the arm the simulations below run on): every eigenvalue lies
 # between the worst-case λ_m and λ_M. The spread is wide: B is far from isotropic, which is
-# what the theorem allows and what the linearised analyses (which take B = βI) do not cover.
+# what the theorem allows and what the analyses that take B = βI (the exact region, the
+# polytopic SDP, the sampled-data and envelope figures) do not cover.
 
 # %%
 arm = load_arm6(problem.robot, box.coordinates)
@@ -151,6 +152,10 @@ for r in (paper, full):
     print(f"{s.controller:5s}: distance to x∞ {s.distance_to_equilibrium:.3g} m, orientation error "
           f"{s.orientation_error:.3g} rad, force error {s.final_force_error:.3g} N, peak force "
           f"{s.metrics.peak_force:.4g} N, contact losses {s.contact_losses}, converged {s.metrics.converged}")
+m_d, k = full.summary.desired_mass, full.summary.stiffness
+print(f"full compensation's normal loop: k_D (k_P + k_F k) = {gains.kd * (gains.kp + gains.kf * k):.4g} "
+      f"against m_d k_I k = {m_d * gains.ki * k:.4g} (m_d = {m_d:.4g} kg, k = {k:g} N/m): "
+      f"{'stable' if gains.kd * (gains.kp + gains.kf * k) > m_d * gains.ki * k else 'unstable'}")
 
 # figure: normal force, normal and tangential error, orientation error and penetration of both runs
 simulation_figure([trace_of6(paper), trace_of6(full)], title="UR5, six joints: law (16) and full compensation")
@@ -158,9 +163,9 @@ simulation_figure([trace_of6(paper), trace_of6(full)], title="UR5, six joints: l
 # %% [markdown]
 # Under full compensation the arm obeys m_d ẍ = ũ: the orientation settles as a linear
 # mass–spring–damper and never feels the contact, but the normal loop
-# m_d s³ + k_D s² + (k_P + k_F k) s + k_I k is slower and overshoots more than law (16)'s
-# β s³ + k_D s² + (k_P + (1 + k_F) k) s + k_I k, where the uncancelled contact force adds k;
-# with these gains it leaves the table once after the impact. The gains were certified for
-# law (16) only. The stability report of this problem (`lyapforce report
+# m_d s³ + k_D s² + (k_P + k_F k) s + k_I k (stable here by Routh's condition printed above,
+# but lightly damped) is slower and overshoots more than law (16)'s β s³ + k_D s² + (k_P + (1 + k_F) k) s
+# + k_I k, where the uncancelled contact force adds k; with these gains the force overshoots
+# and the arm loses contact once before it settles. The gains were certified for law (16) only. The stability report of this problem (`lyapforce report
 # examples/ur5_6dof.toml`, or `reports/ur5-6dof-table.html`) holds these runs, the region, the
 # beyond-the-paper results and the envelope, each with what it covers.

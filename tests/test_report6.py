@@ -125,6 +125,8 @@ def test_html_says_what_it_covers_in_six_dof(six_report) -> None:  # noqa: ANN00
     assert 'id="six-dof-model"' in page
     assert "Orientation (6-DOF: position and orientation)" in page
     assert "sum in (28) runs over i = 1…6" in page
+    assert "these linearised results are those of the 3-coordinate loop" in page  # Beyond the paper
+    assert "At m = 6 each (ẋ, e) block below is the one listed ⊗ I₆ instead of ⊗ I₃" in page
     sims = page[page.index('<section id="simulations">'):page.index('<section id="region">')]
     assert "The whole 6-joint arm" in sims
     assert "IK branch of every run and of the campaign" in sims
@@ -149,6 +151,7 @@ def test_pdf_says_six_dof(six_report) -> None:  # noqa: ANN001
     text = re.sub(r"\s+", " ", text)
     assert "6-DOF: position and orientation" in text
     assert "whole 6-joint arm" in text
+    assert "the same eigenvalues, each twice as often" in text  # the certificate's blocks at m = 6
 
 
 @pytest.mark.slow

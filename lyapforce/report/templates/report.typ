@@ -202,6 +202,9 @@ and stiffness and its eigenvalues are computed with `numpy.linalg.eigvalsh`; it 
 positive definite when its diagonal is positive and the smallest eigenvalue of the unit-free
 Jacobi-scaled matrix $D^(-1\/2) M D^(-1\/2)$, $D = "diag" M$, is at least #d.certificate.rtol.
 Verified: *#d.certificate.verified*.
+#if d.six_dof != none [At $m = 6$ each $(dot(x), e)$ block below is the one listed $times.o I_6$ instead of
+$times.o I_3$ (12×12, not 6×6): the same eigenvalues, each twice as often. The blocks and conditions are
+those of the proof rebuilt at $m = 6$ with $n = (n_p, 0)$.]
 // Relative widths, not `auto`: an auto column sized by its longest cell squeezed the
 // description to one word a line.
 #text(8.5pt)[#table(
