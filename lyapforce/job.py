@@ -588,15 +588,17 @@ def _design_stage(
     """Stage 3: the gains from the workflow (:func:`lyapforce.gains.workflow.design`).
 
     ``designed`` is a design already made for this problem and these bounds (``lyapforce
-    tune --report``); it is used instead of designing again.
+    tune --report``); it is used instead of designing again, and its warnings
+    (:attr:`~lyapforce.gains.workflow.Design.warned`) are noted as if it had been made here.
     """
     if designed is not None:
         out = designed
     else:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # kept with the design (Design.warned), noted below
             out = design_gains(problem, bounds=bounds)
-        notes.extend(f"tune: {w.message}" for w in caught)
+    # the design's warnings, whether it was made here or handed in (tune --report)
+    notes.extend(f"tune: {m}" for m in out.warned)
     if out.check.reason:
         notes.append(f"check: {out.check.reason}")
     return out

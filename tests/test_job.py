@@ -559,3 +559,25 @@ def test_a_job_whose_gains_fail_claims_no_proof(job: JobResult):
     failed = dataclasses.replace(job, certificate_failures=("Q38 (x) I3 is not positive definite",))
     assert not failed.certified
     assert failed.scope.evidence is Evidence.NOT_PROVED and not failed.scope.covers_robot
+
+
+def test_a_handed_in_design_keeps_its_warnings_in_the_job_notes():
+    """tune --report hands its design to the job: the design's warnings (a solver inaccurate,
+    ...) are the job's notes as when the job designs itself (they reached the terminal only)."""
+    import dataclasses
+    import warnings
+
+    from lyapforce.gains.workflow import design
+    from lyapforce.job import _design_stage
+
+    problem = load_problem(POINT_MASS)
+    made = design(problem, show_progress=False)
+    warned = dataclasses.replace(made, warned=("SOLVER: the design rests on inaccurate solves (stand-in)",))
+    notes: list[str] = []
+    assert _design_stage(problem, warned.bounds, notes, warned) is warned
+    assert notes[0] == "tune: SOLVER: the design rests on inaccurate solves (stand-in)"
+    # and design() itself keeps what it warned, issuing it too
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        again = design(problem, show_progress=False)
+    assert again.warned == tuple(str(w.message) for w in caught)

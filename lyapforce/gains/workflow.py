@@ -117,6 +117,9 @@ class Design:
     completed_from : tuple of (str, str)
         For a partial set of given gains: each gain not given, with where it was taken from
         (``("kd", "tuned")``); empty otherwise.
+    warned : tuple of str
+        The warnings the design raised (a solver inaccurate, ...), also issued as warnings: a
+        report made from this design later states them (:func:`lyapforce.job.run_job`).
     """
 
     problem: Problem
@@ -131,6 +134,7 @@ class Design:
     sampled_tune: SampledTuneResult | None = None
     envelope_requirement: Any = None
     completed_from: tuple[tuple[str, str], ...] = ()
+    warned: tuple[str, ...] = ()
 
     @property
     def certified(self) -> bool:
@@ -369,6 +373,17 @@ def design(
     """
     if bounds is None:
         bounds = problem_bounds(problem, show_progress=show_progress)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = _design(problem, gains, bounds, sample_period, solver)
+    for w in caught:  # issued again, and kept with the design for the report made from it
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return replace(out, warned=tuple(str(w.message) for w in caught)) if caught else out
+
+
+def _design(problem: Problem, gains: Gains | Mapping[str, float] | None, bounds: ProblemBounds,
+            sample_period: bool, solver: str) -> Design:
+    """:func:`design` once the bounds are known (its steps 2–3)."""
     if problem.design.max_force is not None or problem.design.approach_speed is not None:
         return _design_for_envelope(problem, gains, bounds, sample_period, solver)
     chosen, source = _given_gains(problem, gains)
