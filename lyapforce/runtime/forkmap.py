@@ -110,7 +110,7 @@ def single_blas_thread() -> None:
 
     Forked workers fill the cores already, and the matrices here are small, where a BLAS's own
     threads only contend with the other workers: the 6-DOF bounds of ``examples/ur5_6dof.toml``
-    (eight branches on two workers) took 6.0 s with OpenBLAS's threads and 4.8 s with one.
+    (eight branches on two workers) took 6.0 s with OpenBLAS's threads and 4.0–4.8 s with one.
     """
     from threadpoolctl import threadpool_limits
 
