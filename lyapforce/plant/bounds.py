@@ -408,9 +408,9 @@ class _Evaluator:
             raise UnreachableWorkspaceError(
                 f"workspace point {self.where(x)} of the box {self.box} is not "
                 f"reachable by {self.robot.name} on the {self.branch!r} branch within its joint "
-                "limits; shrink or move the workspace box, or choose another --branch "
-                f"({', '.join(self.robot.branch_names)}, or {WORST_BRANCH!r} for every branch "
-                "that reaches the box)."
+                "limits; shrink or move the workspace box, or choose another branch (workspace.branch "
+                f"in the problem file, --branch of lyapforce bounds: {', '.join(self.robot.branch_names)}, "
+                f"or {WORST_BRANCH!r} for every branch that reaches the box)."
             ) from None
 
     def at(self, x: np.ndarray, q_guess: np.ndarray | None) -> _Point:
@@ -424,7 +424,8 @@ class _Evaluator:
                 f"{self.robot.name} is near a singularity in the workspace: σ_min(J) = {s[-1]:.4g} m/rad "
                 f"< threshold {tol.SIGMA_MIN_J_THRESHOLD:g} at {self.where(x)}, q = {_fmt(tuple(q))} "
                 f"(branch {self.branch}); B(x) grows without bound there. Shrink the box or move it "
-                "away from that point" + (", or name another --branch." if self.ws.branch == WORST_BRANCH else ".")
+                "away from that point" + (", or name one branch (workspace.branch in the problem file, --branch of "
+                                          "lyapforce bounds)." if self.ws.branch == WORST_BRANCH else ".")
             )
         return _Point(q, B, dB, float(s[-1]), U[:, -1], Vt[-1], dJx, Jinv)
 
