@@ -71,6 +71,13 @@ class Trace:
     orientation_error: np.ndarray | None = None
 
 
+def _kept(n: int, points: int | None) -> np.ndarray:
+    """Indices of about ``points`` evenly spaced samples of ``n`` (all of them when None)."""
+    if points is None:
+        return np.arange(n)
+    return np.unique(np.linspace(0, n - 1, min(int(points), n)).round().astype(int))
+
+
 def trace_of(result: Any, points: int | None = None) -> Trace:
     """The :class:`Trace` of a :class:`lyapforce.simulation.simulate.SimulationResult`.
 
@@ -87,9 +94,7 @@ def trace_of(result: Any, points: int | None = None) -> Trace:
     """
     s = result.summary
     t = np.asarray(result.t, dtype=float)
-    idx = np.arange(len(t)) if points is None else np.unique(
-        np.linspace(0, len(t) - 1, min(int(points), len(t))).round().astype(int)
-    )
+    idx = _kept(len(t), points)
     n = np.asarray(s.normal, dtype=float)
     x0 = np.asarray(s.point, dtype=float)
     x = np.asarray(result.x, dtype=float)[idx]
@@ -137,9 +142,7 @@ def trace_of6(result: Any, points: int | None = None) -> Trace:
     """
     s = result.summary
     t = np.asarray(result.t, dtype=float)
-    idx = np.arange(len(t)) if points is None else np.unique(
-        np.linspace(0, len(t) - 1, min(int(points), len(t))).round().astype(int)
-    )
+    idx = _kept(len(t), points)
     x = np.asarray(result.x, dtype=float)[idx]
     f = np.asarray(result.f, dtype=float)[idx, :3]
     n, x0 = np.asarray(s.normal, dtype=float), np.asarray(s.point, dtype=float)
