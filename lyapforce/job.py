@@ -52,7 +52,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from importlib import metadata
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import Any, TypeVar
 
 from lyapforce import __version__
 from lyapforce.analysis.attraction import RegionOfAttraction, region_of_attraction
@@ -74,9 +74,9 @@ from lyapforce.analysis.linear import (
 )
 from lyapforce.analysis.polytopic import PolytopicCertificate, max_decay_rate
 from lyapforce.analysis.sampled import SamplePeriodLimit, max_sample_period
+from lyapforce.derivation.forms import EquationCheck  # a plain record: the job never imports sympy
 from lyapforce.errors import LyapforceError, SpecError
-from lyapforce.gains.envelope import Envelope
-from lyapforce.gains.envelope import envelope as envelope_of
+from lyapforce.gains.envelope import Envelope, EnvelopePlan, envelope_plan
 from lyapforce.gains.workflow import Design, ProblemBounds, problem_bounds
 from lyapforce.gains.workflow import design as design_gains
 from lyapforce.plant.bounds import simulation_branch as branch_simulated
@@ -107,9 +107,6 @@ from lyapforce.status import (
     TimeModel,
     theorem_scope,
 )
-
-if TYPE_CHECKING:  # sympy's import is slow; the job imports lyapforce.derivation.symbolic when it derives
-    from lyapforce.derivation.symbolic import EquationCheck
 
 T = TypeVar("T")
 
@@ -145,7 +142,7 @@ class DerivationSummary:
     rho_window : tuple of (str, str, str)
         ``(side, eq, LaTeX)`` of each bound of the ρ window (``side`` is ``"lower"``/``"upper"``).
     equations : tuple of EquationCheck
-        The errata table (:class:`lyapforce.derivation.symbolic.EquationCheck`, as derived).
+        The errata table (:class:`lyapforce.derivation.forms.EquationCheck`, as derived).
     """
 
     conditions: tuple[tuple[str, str], ...]
@@ -562,9 +559,6 @@ def _derivation_stage() -> DerivationSummary:
     for side in ("lower", "upper"):
         for eq, latex in sorted(tex[f"rho_{side}"].items()):
             window.append((side, str(eq), latex))
-    from lyapforce.derivation.symbolic import (
-        EquationCheck,  # a plain record; the derivation itself does not run
-    )
 
     rows = tuple(
         EquationCheck(
@@ -782,25 +776,65 @@ def _beyond_stage(
     )
 
 
+def _envelope_problem(problem: Problem, settings: JobSettings) -> Problem:
+    """The problem the envelope is computed for: the approach is followed for the job's simulated
+    time after each impact (``settings.duration``, else the problem's ``simulation.duration``)."""
+    sim = problem.simulation
+    if settings.duration is not None and settings.duration < sim.duration:
+        return dataclasses.replace(problem, simulation=dataclasses.replace(sim, duration=settings.duration))
+    return problem
+
+
+def _envelope_plan(problem: Problem, made: Design, settings: JobSettings, notes: list[str]) -> EnvelopePlan | None:
+    """Stage 8's parts (:func:`lyapforce.gains.envelope.envelope_plan`); None with a note when
+    the envelope cannot be computed. The nonlinear confirmation runs unless
+    ``settings.envelope_confirm`` is off (quick mode)."""
+    try:
+        return envelope_plan(_envelope_problem(problem, settings), design=made,
+                             confirm=settings.envelope_confirm, figure=True)
+    except LyapforceError as exc:
+        notes.append(f"envelope: not computed: {exc}")
+        return None
+
+
+def _envelope_part(part: Callable[[], Any]) -> tuple[bool, Any]:
+    """One part of the envelope: ``(True, result)``, or ``(False, message)`` when it cannot be
+    computed (a :class:`LyapforceError`; anything else is a bug and propagates)."""
+    try:
+        return True, part()
+    except LyapforceError as exc:
+        return False, str(exc)
+
+
+def _envelope_result(problem: Problem, plan: EnvelopePlan | None, outcomes: list[tuple[bool, Any]],
+                     settings: JobSettings, notes: list[str]) -> Envelope | None:
+    """The envelope from its parts' outcomes (:func:`_envelope_part`), None with a note when a
+    part could not be computed."""
+    if plan is None:
+        return None
+    failed = [value for ok, value in outcomes if not ok]
+    if failed:
+        notes.append(f"envelope: not computed: {failed[0]}")
+        return None
+    env = plan.assemble([value for _, value in outcomes])
+    if not settings.envelope_confirm and problem.simulation.sample_period > 0:  # T = 0: never confirmed
+        notes.append(ENVELOPE_QUICK_NOTE.format(
+            settle=_envelope_problem(problem, settings).simulation.duration))
+    return env
+
+
 def _envelope_stage(problem: Problem, made: Design, settings: JobSettings, notes: list[str]) -> Envelope | None:
-    """Stage 8: the envelope of the gains (:func:`lyapforce.gains.envelope.envelope`).
+    """Stage 8: the envelope of the gains (:func:`lyapforce.gains.envelope.envelope`), its parts
+    one after another (:func:`_side_by_side` runs them side by side, with the same result).
 
     The approach is followed for the job's simulated time after each impact
     (``settings.duration``, else the problem's ``simulation.duration``); the nonlinear
     confirmation runs unless ``settings.envelope_confirm`` is off (quick mode). An envelope that
     cannot be computed is None, and a note says why.
     """
-    sim = problem.simulation
-    if settings.duration is not None and settings.duration < sim.duration:
-        problem = dataclasses.replace(problem, simulation=dataclasses.replace(sim, duration=settings.duration))
-    try:
-        env = envelope_of(problem, design=made, confirm=settings.envelope_confirm, figure=True)
-    except LyapforceError as exc:
-        notes.append(f"envelope: not computed: {exc}")
-        return None
-    if not settings.envelope_confirm and sim.sample_period > 0:  # T = 0: never confirmed (its notes say)
-        notes.append(ENVELOPE_QUICK_NOTE.format(settle=problem.simulation.duration))
-    return env
+    plan = _envelope_plan(problem, made, settings, notes)
+    outcomes = [] if plan is None else [_envelope_part(part) for _, part in plan.parts]
+    return _envelope_result(problem, plan, outcomes, settings, notes)
 
 
 #: Said when the envelope's approach limit was not confirmed by simulation (quick mode).
@@ -918,9 +952,11 @@ def _side_by_side(
     sim_problem: Problem, robot: Any, problem: Problem, pb: PlantBounds, made: Design, region: RegionGrid,
     settings: JobSettings, kind: BoundsKind,
 ) -> tuple[tuple[Run, ...], Beyond, Envelope | None, list[tuple[str, float]], list[str], int]:
-    """Stages 5a, 7 and 8 side by side: the three runs, beyond the paper, the envelope.
+    """Stages 5a, 7 and 8 side by side: the three runs, beyond the paper, the envelope's parts.
 
-    Each task runs in a forked worker (the arm, the kernels and the design are inherited),
+    The envelope is computed as its independent parts (:class:`lyapforce.gains.envelope.EnvelopePlan`:
+    the stiffness limit, the approach limit, the comparison case), so that the two processes
+    finish together. Each task runs in a forked worker (the arm, the kernels and the design are inherited),
     with its own notes and timer; the results come back in a fixed order, so the job is the
     same whether they ran side by side or one after another.
     """
@@ -943,9 +979,15 @@ def _side_by_side(
     nr = len(tasks)
     tasks.append(("beyond", lambda nt: _beyond_stage(problem, pb, made.gains, region, settings, kind,
                                                     made.certified)))
-    tasks.append(("envelope", lambda nt: _envelope_stage(problem, made, settings, nt)))
-    # Longest first, so that two processes finish together (envelope ~2 s, beyond ~1.5 s, runs ~0.5 s).
-    order = [nr + 1, nr, *range(nr)]
+    env_notes: list[str] = []
+    plan = _envelope_plan(problem, made, settings, env_notes)
+    parts = () if plan is None else plan.parts
+    tasks.extend(("envelope", lambda nt, part=part: _envelope_part(part)) for _, part in parts)
+    # Longest first, so that two processes finish together (on the default problem, s: the
+    # envelope's stiffness part 2.4, beyond 2.4, its approach and comparison parts 1.4 each,
+    # each run 0.3).
+    ne = len(parts)
+    order = [*range(nr + 1, nr + 1 + min(ne, 1)), nr, *range(nr + 2, nr + 1 + ne), *range(nr)]
 
     def task(i: int) -> tuple[Any, list[str], float]:
         t0 = time.perf_counter()
@@ -956,10 +998,12 @@ def _side_by_side(
     done = dict(zip(order, fork_map(task, [(i,) for i in order]), strict=True))
     processes = fork_workers(len(order))
     runs = tuple(done[i][0] for i in range(nr))
+    env_idx = range(nr + 1, nr + 1 + ne)
+    envelope = _envelope_result(problem, plan, [done[i][0] for i in env_idx], settings, env_notes)
     timings = [("simulations", sum(done[i][2] for i in range(nr))), ("beyond", done[nr][2]),
-               ("envelope", done[nr + 1][2])]
-    notes = [n for i in range(nr + 2) for n in done[i][1]]
-    return runs, done[nr][0], done[nr + 1][0], timings, notes, processes
+               ("envelope", sum(done[i][2] for i in env_idx))]
+    notes = [n for i in range(nr + 1) for n in done[i][1]] + env_notes
+    return runs, done[nr][0], envelope, timings, notes, processes
 
 
 def _run_one(problem: Problem, made: Design, settings: JobSettings, robot: Any, scenario: str,

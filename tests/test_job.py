@@ -444,15 +444,43 @@ def test_envelope_that_cannot_be_computed_is_none_with_a_note(job: JobResult, mo
     def fail(*args, **kwargs):
         raise SpecError("simulation.start_offset", "the envelope's approach starts off the surface.")
 
-    monkeypatch.setattr(jobmod, "envelope_of", fail)
+    monkeypatch.setattr(jobmod, "envelope_plan", fail)
     notes: list[str] = []
     assert jobmod._envelope_stage(job.problem, job.design, QUICK, notes) is None
     assert len(notes) == 1 and notes[0].startswith("envelope: not computed:")
     assert "simulation.start_offset" in notes[0]
+    # A part that fails in a worker (here: the approach part) gives the same note.
+    import lyapforce.gains.envelope as envmod
+
+    monkeypatch.setattr(envmod, "envelope_approach", fail)
+    notes = []
+    plan = envmod.envelope_plan(job.problem, design=job.design, confirm=False)
+    outcomes = [jobmod._envelope_part(part) for _, part in plan.parts]
+    # the comparison part runs the same function when the variant is not the printed integral
+    comparison_fails = job.problem.controller.integral != "always"
+    assert [ok for ok, _ in outcomes] == [True, False, not comparison_fails]
+    assert jobmod._envelope_result(job.problem, plan, outcomes, QUICK, notes) is None
+    assert len(notes) == 1 and "simulation.start_offset" in notes[0]
     bare = jobmod.dataclasses.replace(job, envelope=None)
     from lyapforce.export.report_json import job_document
 
     assert job_document(bare)["envelope"] is None
+
+
+def test_the_job_envelope_side_by_side_is_the_envelope_one_after_another(job: JobResult):
+    """The job runs the envelope's parts in forked workers; the result is the envelope
+    computed in this process, part after part (every field of its document)."""
+    from lyapforce.gains.envelope import envelope
+
+    assert job.side_by_side.processes >= 1 and job.envelope is not None
+    here = envelope(jobmod_envelope_problem(job), design=job.design, confirm=QUICK.envelope_confirm)
+    assert here.to_dict() == job.envelope.to_dict()
+
+
+def jobmod_envelope_problem(job: JobResult):
+    import lyapforce.job as jobmod
+
+    return jobmod._envelope_problem(job.problem, QUICK)
 
 
 def _only_the_design_stages(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -55,6 +55,42 @@ __all__ = [
     "SHIPPED_MODULE",
 ]
 
+
+@dataclass(frozen=True)
+class EquationCheck:
+    """Printed against derived, for one numbered equation (a plain record, no sympy: the main
+    job reads the shipped derivation's rows into it; :mod:`lyapforce.derivation.symbolic` makes them).
+
+    Attributes
+    ----------
+    eq : str
+        Equation number.
+    agrees : bool
+        Whether the derivation reproduces the printed equation (after the OCR repairs
+        stated in the note).
+    printed : str
+        Plain-text reading of the print (from :mod:`lyapforce.derivation.paper`).
+    derived : str
+        Plain-text form of what the derivation gives.
+    note : str
+        One line on the verdict.
+    assumption : str
+        An assumption the result needs and the paper does not state; empty if none.
+    printed_latex : str
+        The print as LaTeX (OCR).
+    derived_latex : str
+        The derived form as LaTeX.
+    """
+
+    eq: str
+    agrees: bool
+    printed: str
+    derived: str
+    note: str
+    assumption: str = ""
+    printed_latex: str = ""
+    derived_latex: str = ""
+
 #: Array arguments the numeric forms take besides the scalars of
 #: :data:`lyapforce.derivation.symbolic.SYMBOLS`: name -> shape. ``B``, ``Binv`` (B⁻¹ written with its
 #: own symbols, as in F (27)) are symmetric (only the upper triangle is read); ``n`` must be a

@@ -51,6 +51,7 @@ from lyapforce.derivation.forms import (
     ARRAY_ARGUMENTS,
     SCALAR_ARGUMENTS,
     STATE_SCALARS,
+    EquationCheck,
     NumericForm,
     NumericForms,
 )
@@ -257,41 +258,6 @@ class Proof:
     statement: str
     residual: str
     holds: bool
-
-
-@dataclass(frozen=True)
-class EquationCheck:
-    """Printed against derived, for one numbered equation.
-
-    Attributes
-    ----------
-    eq : str
-        Equation number.
-    agrees : bool
-        Whether the derivation reproduces the printed equation (after the OCR repairs
-        stated in the note).
-    printed : str
-        Plain-text reading of the print (from :mod:`lyapforce.derivation.paper`).
-    derived : str
-        Plain-text form of what the derivation gives.
-    note : str
-        One line on the verdict.
-    assumption : str
-        An assumption the result needs and the paper does not state; empty if none.
-    printed_latex : str
-        The print as LaTeX (OCR).
-    derived_latex : str
-        The derived form as LaTeX.
-    """
-
-    eq: str
-    agrees: bool
-    printed: str
-    derived: str
-    note: str
-    assumption: str = ""
-    printed_latex: str = ""
-    derived_latex: str = ""
 
 
 @dataclass(frozen=True)

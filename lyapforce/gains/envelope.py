@@ -83,6 +83,8 @@ __all__ = [
     "envelope_scope",
     "Envelope",
     "envelope",
+    "EnvelopePlan",
+    "envelope_plan",
 ]
 
 
@@ -289,6 +291,9 @@ def envelope(
 ) -> Envelope:
     """The envelope of a problem's gains (given, ``[gains]`` or tuned: the one workflow).
 
+    The parts of :func:`envelope_plan` computed one after another; the main job runs the same
+    parts side by side (:mod:`lyapforce.job`), with the same result.
+
     Parameters
     ----------
     problem : Problem
@@ -308,6 +313,74 @@ def envelope(
     -------
     Envelope
     """
+    plan = envelope_plan(problem, gains, design=design, confirm=confirm, figure=figure)
+    return plan.assemble([part() for _, part in plan.parts])
+
+
+@dataclass(frozen=True, eq=False)
+class EnvelopePlan:
+    """The envelope of one design as parts that do not depend on each other.
+
+    Each part is a function of no arguments (it holds the problem, gains and bounds); the
+    results, in the order of :attr:`parts`, go to :meth:`assemble`. The stiffness part is
+    ``k_max_sampled`` and the impact map (which is drawn up to that limit), the approach part
+    the approach-speed limit of the problem's integral variant and its nonlinear confirmation,
+    the comparison part the same limit for the paper's integral as printed (None when the
+    problem's variant is that one).
+
+    Attributes
+    ----------
+    parts : tuple of (str, callable)
+        ``("stiffness", ...)``, ``("approach", ...)``, ``("comparison", ...)``: name and work.
+    """
+
+    parts: tuple[tuple[str, Any], ...]
+    _finish: Any = field(repr=False)
+
+    def assemble(self, results: list[Any]) -> Envelope:
+        """The :class:`Envelope` from the parts' results, given in the order of :attr:`parts`.
+
+        Parameters
+        ----------
+        results : list
+            What each part returned.
+
+        Returns
+        -------
+        Envelope
+        """
+        if len(results) != len(self.parts):
+            raise ValueError(f"{len(self.parts)} results expected, got {len(results)}")
+        return self._finish(*results)
+
+
+def envelope_plan(
+    problem: Problem,
+    gains: Gains | dict[str, float] | None = None,
+    *,
+    design: Any = None,
+    confirm: bool = True,
+    figure: bool = True,
+) -> EnvelopePlan:
+    """The parts of :func:`envelope` (same parameters), to run one after another or side by side.
+
+    Parameters
+    ----------
+    problem : Problem
+        As :func:`envelope`.
+    gains : Gains or mapping, optional
+        As :func:`envelope`.
+    design : Design, optional
+        As :func:`envelope`.
+    confirm : bool
+        As :func:`envelope`.
+    figure : bool
+        As :func:`envelope`.
+
+    Returns
+    -------
+    EnvelopePlan
+    """
     from lyapforce.gains.workflow import design as make_design
 
     d = design if design is not None else make_design(problem, gains)
@@ -316,57 +389,71 @@ def envelope(
     lam_min, lam_max, assumed = inertia_range(pb)
     krange = tuple(stiffness_range(problem.environment))
     T = float(problem.simulation.sample_period)
-    sensor = problem.sensor
     cs = problem.controller
-    notes = ["Scope: the linearised loop with frozen isotropic B = βI, β in [λ_m, λ_M], and "
-             "frozen k; not a certificate for the arm's inertia set."]
-    if assumed:
-        notes.append("λ_m was not given: a fraction of λ_M stands in for it.")
-    notes.append("Controller: " + cs.free_space_note(float(problem.task.force)))
-    kc = k_max_continuous(g, pb)
-    loop = DigitalLoop.from_problem(problem) if T > 0 else None
-    ks = k_max_sampled(g, pb, T, loop=loop)
     run = approach_task(problem)
-    if T <= 0:
-        notes.append(f"continuous-time controller: the approach is analysed with a "
-                     f"{run.T * 1e3:g} ms digital loop standing in for it, and not confirmed by "
-                     "nonlinear simulation.")
-    approach = envelope_approach(problem, g, pb)  # the requirement is judged on the same object
-    if problem.design.max_force is None:
-        notes.append("design.max_force is not set: only a loss of contact limits the approach.")
-    f_dn, depth = run.f_dn, run.setpoint_depth
-    i_eq = max(abs(g.kp * (f_dn / k - depth) / g.ki) for k in krange)
-    if cs.integral == "clamped" and cs.integral_limit is not None and cs.integral_limit <= i_eq:
-        notes.append(
-            f"controller.integral_limit = {cs.integral_limit:g} N s is below the integral the "
-            f"equilibrium (12)-(13) needs ({i_eq:.4g} N s): the clamp stops the loop short of f_d."
-        )
-    if ks.status is EnvelopeStatus.BOUNDED and ks.k_max is not None and ks.k_max < krange[1]:
-        if ks.k_max < krange[0]:
-            notes.append(f"the digital loop is unstable from below the problem's softest surface: "
-                         f"stability is first lost at k = {ks.k_max:.4g} N/m < k_min = "
-                         f"{krange[0]:g} N/m (first loss on the scan).")
-        else:
-            notes.append(f"the digital loop loses stability inside the problem's stiffness range: "
-                         f"first loss at k = {ks.k_max:.4g} N/m, within [{krange[0]:g}, "
-                         f"{krange[1]:g}] N/m (first loss on the scan; it may be stable again "
-                         f"above).")
-    checks = confirm_approach(problem, g, approach) if confirm and T > 0 else ()
-    if checks and not all(c.agrees for c in checks):
-        notes.append("a nonlinear simulation disagrees with the linearised approach limit "
-                     "(see checks).")
-    imap = None
-    if figure:
-        imap = impact_map(g, lam_max, task=replace(run, settle=min(run.settle, 2.0)),
-                          k_stable=ks.k_max)
-    comparison = None
-    if cs.integral != "always":  # the paper's integral as printed, the comparison case
 
-        comparison = envelope_approach(
+    def stiffness_part() -> tuple[SampledStiffnessLimit, ImpactMap | None]:
+        loop = DigitalLoop.from_problem(problem) if T > 0 else None
+        ks = k_max_sampled(g, pb, T, loop=loop)
+        imap = None
+        if figure:
+            imap = impact_map(g, lam_max, task=replace(run, settle=min(run.settle, 2.0)),
+                              k_stable=ks.k_max)
+        return ks, imap
+
+    def approach_part() -> tuple[ApproachLimit, tuple[ApproachCheck, ...]]:
+        approach = envelope_approach(problem, g, pb)  # the requirement is judged on the same object
+        checks = confirm_approach(problem, g, approach) if confirm and T > 0 else ()
+        return approach, tuple(checks)
+
+    def comparison_part() -> ApproachLimit | None:
+        if cs.integral == "always":
+            return None
+        # the paper's integral as printed, the comparison case
+        return envelope_approach(
             replace(problem, controller=replace(cs, integral="always", integral_limit=None)), g, pb)
-    return Envelope(g, lam_min, lam_max, krange, T, sensor, cs, kc, ks, approach, checks, imap,
-                    float(i_eq), tuple(notes), getattr(d, "envelope_requirement", None), comparison)
 
+    def finish(stiff: tuple, appr: tuple, comparison: ApproachLimit | None) -> Envelope:
+        ks, imap = stiff
+        approach, checks = appr
+        notes = ["Scope: the linearised loop with frozen isotropic B = βI, β in [λ_m, λ_M], and "
+                 "frozen k; not a certificate for the arm's inertia set."]
+        if assumed:
+            notes.append("λ_m was not given: a fraction of λ_M stands in for it.")
+        notes.append("Controller: " + cs.free_space_note(float(problem.task.force)))
+        kc = k_max_continuous(g, pb)
+        if T <= 0:
+            notes.append(f"continuous-time controller: the approach is analysed with a "
+                         f"{run.T * 1e3:g} ms digital loop standing in for it, and not confirmed by "
+                         "nonlinear simulation.")
+        if problem.design.max_force is None:
+            notes.append("design.max_force is not set: only a loss of contact limits the approach.")
+        f_dn, depth = run.f_dn, run.setpoint_depth
+        i_eq = max(abs(g.kp * (f_dn / k - depth) / g.ki) for k in krange)
+        if cs.integral == "clamped" and cs.integral_limit is not None and cs.integral_limit <= i_eq:
+            notes.append(
+                f"controller.integral_limit = {cs.integral_limit:g} N s is below the integral the "
+                f"equilibrium (12)-(13) needs ({i_eq:.4g} N s): the clamp stops the loop short of f_d."
+            )
+        if ks.status is EnvelopeStatus.BOUNDED and ks.k_max is not None and ks.k_max < krange[1]:
+            if ks.k_max < krange[0]:
+                notes.append(f"the digital loop is unstable from below the problem's softest surface: "
+                             f"stability is first lost at k = {ks.k_max:.4g} N/m < k_min = "
+                             f"{krange[0]:g} N/m (first loss on the scan).")
+            else:
+                notes.append(f"the digital loop loses stability inside the problem's stiffness range: "
+                             f"first loss at k = {ks.k_max:.4g} N/m, within [{krange[0]:g}, "
+                             f"{krange[1]:g}] N/m (first loss on the scan; it may be stable again "
+                             f"above).")
+        if checks and not all(c.agrees for c in checks):
+            notes.append("a nonlinear simulation disagrees with the linearised approach limit "
+                         "(see checks).")
+        return Envelope(g, lam_min, lam_max, krange, T, problem.sensor, cs, kc, ks, approach, checks,
+                        imap, float(i_eq), tuple(notes), getattr(d, "envelope_requirement", None),
+                        comparison)
+
+    return EnvelopePlan(parts=(("stiffness", stiffness_part), ("approach", approach_part),
+                               ("comparison", comparison_part)), _finish=finish)
 
 
 
