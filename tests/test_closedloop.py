@@ -101,6 +101,32 @@ def test_loop_rows_and_open_loop_are_rows_of_F0(points):
         _close(closedloop.open_loop_matrix(p["B"], p["k"], p["n"]), _sym(D.objects["F0"].xreplace(zero), p))
 
 
+def test_open_loop_from_cached_contact_parts_is_the_form_and_stays_unshared(points):
+    """open_loop_matrix builds F₀ from parts cached per (k, n): the same matrix for a scalar β
+    and for βI, twice in a row, and a caller that writes into its result changes no cache."""
+    for p in points[:5]:
+        beta = float(np.mean(np.linalg.eigvalsh(p["B"])))
+        first = closedloop.open_loop_matrix(beta, p["k"], p["n"])
+        first[:] = np.nan  # the caller owns its copy
+        again = closedloop.open_loop_matrix(beta, p["k"], p["n"])
+        assert np.all(np.isfinite(again))
+        _close(again, closedloop.open_loop_matrix(beta * np.eye(3), p["k"], p["n"]))
+        zero = {SYMBOLS[a]: 0 for a in ("kp", "kd", "kf", "ki")}
+        want = _sym(D.objects["F0"].xreplace(zero), {**p, "B": beta * np.eye(3)})
+        _close(again, want)
+
+
+def test_scalar_inertia_is_checked_as_the_matrix_is():
+    from lyapforce.errors import SpecError
+
+    for bad in (0.0, -2.0):
+        with pytest.raises(SpecError, match="positive definite"):
+            closedloop.inertia_matrix(bad)
+    with pytest.raises(SpecError, match="scalar or a 3x3"):
+        closedloop.inertia_matrix(float("nan"))
+    assert np.array_equal(closedloop.inertia_matrix(2.5), 2.5 * np.eye(3))
+
+
 def test_P_is_eq30(points):
     for p in points:
         want = _sym(D.objects["P"], p)

@@ -32,6 +32,7 @@ Units: k_P N/m, k_D N·s/m, k_F 1, k_I 1/s, ρ 1/s, λ and B kg, k N/m, e m, ẋ
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -285,10 +286,13 @@ def inertia_matrix(B: Any) -> np.ndarray:
     """
     Bm = np.asarray(B, dtype=float)
     if Bm.ndim == 0:
-        Bm = float(Bm) * np.eye(3)
+        beta = float(Bm)
+        if math.isfinite(beta) and beta > 0:  # βI: symmetric and positive definite as built
+            return beta * np.eye(3)
+        Bm = beta * np.eye(3)
     if Bm.shape != (3, 3) or not np.all(np.isfinite(Bm)):
         raise SpecError("B", f"expected a scalar or a 3x3 inertia matrix, got shape {Bm.shape}.")
-    if not np.allclose(Bm, Bm.T, rtol=0.0, atol=LINEAR_SYMMETRY_RTOL * np.abs(Bm).max()):
+    if not np.abs(Bm - Bm.T).max() <= LINEAR_SYMMETRY_RTOL * np.abs(Bm).max():
         raise SpecError("B", "the inertia matrix must be symmetric, eq. (3a).")
     if np.linalg.eigvalsh(Bm)[0] <= 0:
         raise SpecError("B", "the inertia matrix must be positive definite, eq. (37).")
@@ -444,7 +448,38 @@ def open_loop_matrix(B: Any, stiffness: float, normal: Any = (0.0, 0.0, 1.0)) ->
     (7, 7) ndarray
     """
     Binv = np.linalg.inv(inertia_matrix(B))
-    return forms()["F0"](kp=0.0, kd=0.0, kf=0.0, ki=0.0, Binv=Binv, k=float(stiffness), n=unit_normal(normal))
+    Fc, H0 = contact_parts(float(stiffness), tuple(float(v) for v in unit_normal(normal)))
+    F = Fc.copy()
+    F[:3] += Binv @ H0  # F₀ = F_c + E₁ B⁻¹ H₀ (loop_rows): B⁻¹ enters (27) only there
+    return F
+
+
+@lru_cache(maxsize=512)
+def contact_parts(stiffness: float, normal: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """``F_c`` (F₀ of (27) at B⁻¹ = 0, every gain 0) and ``H₀`` (:func:`loop_rows`, every gain 0).
+
+    ``open_loop_matrix(B, k, n) = F_c + E₁ B⁻¹ H₀``: both parts are evaluated once per ``(k, n)``
+    from the generated F₀, so a scan over inertias at one stiffness evaluates the form twice,
+    not once per inertia. Read-only arrays (cached).
+
+    Parameters
+    ----------
+    stiffness : float
+        k, N/m.
+    normal : tuple of 3 float
+        Unit normal n.
+
+    Returns
+    -------
+    F_c : (7, 7) ndarray
+    H_0 : (3, 7) ndarray
+    """
+    n = np.array(normal, dtype=float)
+    Fc = forms()["F0"](kp=0.0, kd=0.0, kf=0.0, ki=0.0, Binv=np.zeros((3, 3)), k=stiffness, n=n)
+    H0 = np.array(loop_rows(0.0, 0.0, 0.0, 0.0, stiffness, n))
+    Fc.setflags(write=False)
+    H0.setflags(write=False)
+    return Fc, H0
 
 
 # --------------------------------------------------------------------------- P (30), V (29)

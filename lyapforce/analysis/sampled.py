@@ -58,6 +58,7 @@ import scipy.linalg
 
 from lyapforce.analysis.closedloop import (
     StiffnessLike,
+    contact_parts,
     inertia_matrix,
     inertia_range,
     inertia_samples,
@@ -420,14 +421,18 @@ def _controller(
     the term ``k_F k n nᵀ e`` through which a measured force enters (:func:`_closed_loop_at`).
     """
     H = loop_rows(gains.kp, gains.kd, gains.kf, gains.ki, stiffness, n)
-    H0 = loop_rows(0.0, 0.0, 0.0, 0.0, stiffness, n)  # the spring k n nᵀ e, part of the plant
+    H0 = contact_parts(float(stiffness), tuple(float(v) for v in n))[1]  # the spring k n nᵀ e, part of the plant
     Hf = loop_rows(gains.kp, gains.kd, 0.0, gains.ki, stiffness, n)  # no force feedback
     K = H - H0
     return K[:, :6], K[:, 6:7], (H - Hf)[:, :6]
 
 
-def _loop(gains: Gains, B: Any, stiffness: float, n: np.ndarray, sensor: Any = None) -> tuple[Any, ...]:
+def _loop(gains: Gains, B: Any, stiffness: float, n: np.ndarray, sensor: Any = None,
+          controller: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> tuple[Any, ...]:
     """The T-independent parts of :func:`discrete_closed_loop` at one ``(B, k)``.
+
+    ``controller`` is :func:`_controller` at the same gains, k and n when the caller has it
+    (it does not depend on B: a scan over β at one k builds it once).
 
     Plant, controller and the closed-form ZOH terms (:func:`_zoh_terms`), computed once per
     vertex and reused for every T of a scan or bisection. ``G_f`` is the column through which
@@ -440,7 +445,7 @@ def _loop(gains: Gains, B: Any, stiffness: float, n: np.ndarray, sensor: Any = N
     plant and filter together (``expm``). Otherwise ``c_r = c_e``.
     """
     A, Bp, ce = _plant(B, stiffness, n)
-    Kp, Ks, Kf = _controller(gains, stiffness, n)
+    Kp, Ks, Kf = _controller(gains, stiffness, n) if controller is None else controller
     Gf = Kf @ ce.T
     ss = filter_state_space(sensor) if _is_analog(sensor) else None
     if ss is None:
@@ -460,6 +465,18 @@ def _loop(gains: Gains, B: Any, stiffness: float, n: np.ndarray, sensor: Any = N
     Kpa = np.zeros((Kp.shape[0], 6 + na))
     Kpa[:, :6] = Kp
     return Aa, Ba, cea, cra, Kpa, Ks, Gf, None
+
+
+def _loops(gains: Gains, pts: list[tuple[Any, float]], n: np.ndarray, sensor: Any) -> list[tuple[Any, ...]]:
+    """:func:`_loop` at each ``(B, k)`` of ``pts``, the controller built once per distinct k."""
+    ctrl: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    out = []
+    for B, k in pts:
+        kk = float(k)
+        if kk not in ctrl:
+            ctrl[kk] = _controller(gains, kk, n)
+        out.append(_loop(gains, B, kk, n, sensor, ctrl[kk]))
+    return out
 
 
 def _closed_loop_at(
@@ -755,7 +772,7 @@ def sampled_verdict(
     sensor, delay = _parts(loop, sensor, delay)
     n = unit_normal(normal, stiffness)
     pts = _samples(bounds, stiffness, n, vertices, n_grid)
-    loops = [_loop(gains, B, k, n, sensor) for B, k in pts]
+    loops = _loops(gains, pts, n, sensor)
     return _verdict_over(loops, pts, bounds, t, bool(delay), sensor)
 
 
@@ -794,7 +811,7 @@ def verdict_in_stiffness(
     def at(k: float) -> SampledVerdict:
         kk = float(k)
         pts = [(B, kk) for B in inertias]
-        return _verdict_over([_loop(gains, B, kk, n, sensor) for B in inertias], pts, bounds, t,
+        return _verdict_over(_loops(gains, pts, n, sensor), pts, bounds, t,
                              bool(delay), sensor)
 
     return at
@@ -922,7 +939,7 @@ def max_sample_period(
 
     n = unit_normal(normal, stiffness)
     pts = _samples(bounds, stiffness, n, vertices, n_grid)
-    loops = [_loop(gains, B, k, n, sensor) for B, k in pts]  # once: only T changes below
+    loops = _loops(gains, pts, n, sensor)  # once: only T changes below
 
     def verdict(t: float) -> SampledVerdict:
         return _verdict_over(loops, pts, bounds, _period(t), bool(delay), sensor)
