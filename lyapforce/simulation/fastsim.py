@@ -1239,21 +1239,42 @@ def prepare(samples: int) -> bool:
     return False
 
 
-_LOADED = [False]
+#: The kernels loaded into this process (:func:`ensure_loaded`): the digital loop (T > 0) and
+#: the continuous one.
+_LOADED = {"digital": False, "continuous": False}
 
 
-def ensure_loaded() -> float:
+def ensure_loaded(digital: bool | None = None) -> float:
     """Load the kernels into this process once (compiling them when no cache holds them), so
-    that a run's timing is the loop's; returns the seconds spent (0 after the first call)."""
-    if _LOADED[0] or not HAVE_NUMBA:
+    that a run's timing is the loop's; returns the seconds spent (0 once loaded).
+
+    Parameters
+    ----------
+    digital : bool, optional
+        Only the kernel of a digital run (True: T > 0) or of a continuous one (False); both
+        when None. Each kernel costs about a quarter of a second to load from numba's cache,
+        so a single run loads only its own.
+    """
+    if not HAVE_NUMBA:
         return 0.0
-    spent = warm_up()
-    _LOADED[0] = True
+    kinds = ("digital", "continuous") if digital is None else ("digital" if digital else "continuous",)
+    todo = tuple(k for k in kinds if not _LOADED[k])
+    if not todo:
+        return 0.0
+    spent = warm_up(todo)
+    for k in todo:
+        _LOADED[k] = True
     return spent
 
 
-def warm_up() -> float:
-    """Compile (or load from the cache) every kernel on a tiny run; returns the seconds spent."""
+def warm_up(kernels: tuple[str, ...] = ("digital", "continuous")) -> float:
+    """Compile (or load from the cache) the kernels on a tiny run; returns the seconds spent.
+
+    Parameters
+    ----------
+    kernels : tuple of str
+        ``"digital"`` (the loop at a sample period T) and/or ``"continuous"``.
+    """
     import time
 
     from lyapforce.plant.robots import PointRobot
@@ -1269,6 +1290,10 @@ def warm_up() -> float:
     common = dict(gains=_G, m_d=1.0, q0=z, qd0=z, integral0=z, x_d0=z, x_d1=z, n=e, x0=z,
                   k=1.0, f_d=z, x_inf=z, steps=1, r2=1.0, v2max=1.0)
     for integ in ("rk4", "semi-implicit"):
-        run(model, controller="paper", T=1e-3, integrator=integ, **common)
-        run(model, controller="full", h=1e-3, integrator=integ, **common)
+        if "digital" in kernels:
+            run(model, controller="paper", T=1e-3, integrator=integ, **common)
+        if "continuous" in kernels:
+            run(model, controller="full", h=1e-3, integrator=integ, **common)
+    for k in kernels:
+        _LOADED[k] = True
     return time.perf_counter() - t0

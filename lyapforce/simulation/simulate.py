@@ -668,7 +668,7 @@ def simulate(
     if engine == "compiled":  # the kernels' load from numba's cache is not the run's time
         from lyapforce.simulation.fastsim import ensure_loaded
 
-        ensure_loaded()
+        ensure_loaded(digital=plan.T > 0)
     t0 = time.perf_counter()
     rec = _run(robot, controller, gains, law, ctx, plan, engine=engine, integrator=integrator)
     wall = time.perf_counter() - t0
