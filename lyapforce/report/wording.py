@@ -516,6 +516,12 @@ def _mark(ok: bool | None) -> str:
     return MARK_NONE if ok is None else (MARK_PASS if ok else MARK_FAIL)
 
 
+#: Said on each first-block answer that the linearised envelope or sample-period analysis gives:
+#: they evaluate the loop with a frozen isotropic inertia B = βI over [λ_m, λ_M] (and a frozen
+#: k), not the arm's inertia set; a 6-DOF problem's whole-arm runs may behave otherwise.
+LINEARISED_ISOTROPIC = "linearised, B = βI"
+
+
 def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
     """The main job's first answer: one line per question a user acts on, each with a mark.
 
@@ -576,23 +582,25 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
         ks = env.k_max_sampled
         if ks.k_max is None:
             add("stiffest safe surface for this digital loop", True,
-                f"stable on the whole scan up to {f(ks.k_range[1], unit='N/m')} (k_max = "
+                f"stable on the whole scan up to {f(ks.k_range[1], unit='N/m')} ({LINEARISED_ISOTROPIC}; k_max = "
                 f"{f(k_hi, unit='N/m')})")
         else:
             add("stiffest safe surface for this digital loop", ks.k_max >= k_hi,
-                f"{f(ks.k_max, unit='N/m')} (first loss on a scan), against k_max = "
+                f"{f(ks.k_max, unit='N/m')} (first loss on a scan; {LINEARISED_ISOTROPIC}), against k_max = "
                 f"{f(k_hi, unit='N/m')}")
     elif env is not None:
         kc = env.k_max_continuous
         add("stiffest safe surface (continuous time)", kc is None or kc >= k_hi,
-            "every k > 0" if kc is None else f"{f(kc, unit='N/m')} against k_max = {f(k_hi, unit='N/m')}")
+            (f"every k > 0 ({LINEARISED_ISOTROPIC})" if kc is None else
+             f"{f(kc, unit='N/m')} ({LINEARISED_ISOTROPIC}) against k_max = {f(k_hi, unit='N/m')}"))
 
     if env is not None:
         a = env.approach
         v_req = requirement_speed(p)
         if a.speed_max is None:
             add("bounce-free approach", False,
-                f"none down to the slowest speed scanned ({a.integral} integral: {a.failure})",
+                f"none down to the slowest speed scanned ({a.integral} integral, {LINEARISED_ISOTROPIC}: "
+                f"{a.failure})",
                 required=v_req is not None)
         else:
             ok = v_req is None or a.speed_max >= v_req
@@ -601,7 +609,7 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
                     else f"; design.approach_speed = {f(v_req, unit='m/s')}")
             add("bounce-free approach", ok,
                 f"on a scan of set-point speeds up to {f(a.speed_max, unit='m/s')} "
-                f"({a.integral} integral){need}", required=v_req is not None)
+                f"({a.integral} integral; {LINEARISED_ISOTROPIC}){need}", required=v_req is not None)
 
     f_d = float(p.task.force)
     mf = p.design.max_force
@@ -630,7 +638,8 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
         tm = lim.max_period
         atleast = "at least " if lim.outside is None else ""  # stable up to the scan's end
         add("sampled-data margin", tm > T,
-            f"T = {f(T, unit='s')}, largest stable T of this loop on a scan {atleast}{f(tm, unit='s')}"
+            f"T = {f(T, unit='s')}, largest stable T of this loop on a scan ({LINEARISED_ISOTROPIC}) "
+            f"{atleast}{f(tm, unit='s')}"
             + (f" ({atleast}{f(tm / T, 3)} × T)" if tm > 0 else ""))
 
     failed = [ln for ln in lines if ln["ok"] is False]
