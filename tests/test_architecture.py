@@ -146,27 +146,40 @@ def test_every_module_of_the_package_sits_in_a_layer() -> None:
 
 def test_no_public_function_takes_more_than_ten_parameters() -> None:
     """Long signatures become options objects (``SimulationOptions``, ``CampaignOptions``, ...)
-    or, for commands, flag groups; dataclass constructors are exempt."""
+    or, for commands, flag groups; dataclass constructors are exempt.
+
+    Every ``def`` is read, wherever it stands (module level, under an ``if`` or ``try``, in a
+    class, in a nested class): a function is public when its name and every class around it
+    are public; functions inside functions are private by construction. The CLI's commands
+    count their declared parameters (a flag group is one). Exempt: the two generated modules,
+    ``derivation/_derived.py`` and ``export/_law.py``, whose law functions take the symbols of
+    the equation they print (``law_full``: 15), as the derivation writes them."""
     import ast
 
-    long = []
+    def count(fn: ast.FunctionDef | ast.AsyncFunctionDef) -> int:
+        a = fn.args
+        n = len(a.posonlyargs) + len(a.args) + len(a.kwonlyargs) + bool(a.vararg) + bool(a.kwarg)
+        return n - 1 if a.args and a.args[0].arg in ("self", "cls") else n
+
+    long, seen = [], 0
+
+    def visit(node: ast.AST, path: Path, where: str) -> None:
+        nonlocal seen
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.ClassDef):
+                if not child.name.startswith("_"):
+                    visit(child, path, f"{where}{child.name}.")
+            elif isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef):
+                if not child.name.startswith("_"):
+                    seen += 1
+                    if count(child) > 10:
+                        long.append(f"{path.relative_to(ROOT)}:{where}{child.name} ({count(child)})")
+            else:  # if / try / with blocks at module or class level
+                visit(child, path, where)
+
     for path in sorted((ROOT / "lyapforce").rglob("*.py")):
         if path.name in ("_derived.py", "_law.py"):
             continue
-        tree = ast.parse(path.read_text(encoding="utf-8"))
-        for node in tree.body:
-            funcs = [node]
-            if isinstance(node, ast.ClassDef):
-                if node.name.startswith("_"):
-                    continue
-                funcs = list(node.body)
-            for fn in funcs:
-                if not isinstance(fn, ast.FunctionDef | ast.AsyncFunctionDef) or fn.name.startswith("_"):
-                    continue
-                a = fn.args
-                n = len(a.posonlyargs) + len(a.args) + len(a.kwonlyargs) + bool(a.vararg) + bool(a.kwarg)
-                if a.args and a.args[0].arg in ("self", "cls"):
-                    n -= 1
-                if n > 10:
-                    long.append(f"{path.relative_to(ROOT)}:{fn.name} ({n})")
+        visit(ast.parse(path.read_text(encoding="utf-8")), path, "")
+    assert seen > 500  # the scan reached the package's public functions and methods
     assert long == []
