@@ -472,3 +472,27 @@ def test_the_catalogue_is_what_validation_the_factory_and_the_cli_read() -> None
         RobotSpec(name="ur5", dof=6, lock=UR5_LOCK)
     with pytest.raises(RobotModelError, match="load_arm6"):
         load_robot(RobotSpec(name="ur5", dof=6))
+
+
+def test_each_arm_reports_the_joints_its_builder_locked() -> None:
+    """The docs' robot pages list ``robot.locked``: it must be what was locked, for every entry
+    (no per-name table elsewhere), and follow the UR5's lock values and a URDF's lock."""
+    for e in BUILTIN_ROBOTS:
+        r = load_robot(RobotSpec(name=e.name))
+        locked = getattr(r, "locked", {})
+        if isinstance(r, PointRobot):
+            assert locked == {}
+            continue
+        assert locked and not set(locked) & set(r.joint_names)
+        assert r.model.nq == 3 and all(np.isfinite(v) for v in locked.values())
+    assert load_robot(RobotSpec(name="puma560")).locked == {"joint4": 0.0, "joint5": 0.0, "joint6": 0.0}
+    from lyapforce.plant.robots import PANDA_LOCK
+
+    assert load_robot(RobotSpec(name="panda")).locked == dict(PANDA_LOCK)
+    ur = load_robot(RobotSpec(name="ur5", lock=UR5_LOCK, lock_values=(0.1, -0.2, 0.3)))
+    assert ur.locked == dict(zip(UR5_LOCK, (0.1, -0.2, 0.3), strict=True))
+    assert ur.with_payload(1.0).locked == ur.locked
+    path = example_robot_data_dir() / "ur_description" / "urdf" / "ur5_robot.urdf"
+    assert load_urdf(path, "tool0", UR5_LOCK).locked == dict.fromkeys(UR5_LOCK, 0.0)
+
+

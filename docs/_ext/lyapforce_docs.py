@@ -618,7 +618,11 @@ class RobotPage(Directive):
 
         name = self.arguments[0]
         robot = robots.load_robot(RobotSpec(name=name))
-        factory = robots.PointRobot if name == "point" else getattr(robots, name)
+        known = _catalogue.entry(name)
+        # the builder's docstring describes a model built on the generic Pinocchio class; a
+        # builder returning its own class (an analytic model) is described by that class
+        builder = getattr(robots, known.builder(3)) if known is not None else robots.load_urdf
+        factory = builder if type(robot) is robots.PinocchioRobot else type(robot)
         out: list[nodes.Node] = []
         out += _parse_rst(self, inspect.getdoc(factory).split("\nParameters\n")[0])
         desc = getattr(robot, "description", "")
@@ -627,7 +631,6 @@ class RobotPage(Directive):
         if desc:
             facts += nodes.list_item("", _para("model: ", desc))
         facts += nodes.list_item("", _para("operational frame (default): ", _lit(robot.frame)))
-        known = _catalogue.entry(name)
         if known is not None:
             dofs = " or ".join(f"{d}{' (default)' if d == known.default_dof else ''}" for d in known.dofs)
             facts += nodes.list_item("", _para("robot.dof (--dof): ", dofs, "; ", known.description))
@@ -652,10 +655,10 @@ class RobotPage(Directive):
             rows.append([_para(_lit(jn)), "revolute" if revolute[j] else "prismatic", f"[{lo:.4g}, {hi:.4g}] {unit}"])
         out.append(_para("Active joints (the three the model keeps):"))
         out.append(_table(["joint", "kind", "limits"], rows, [40, 20, 40]))
-        locked = {"ur5": dict.fromkeys(robots.UR5_LOCK, 0.0), "panda": dict(robots.PANDA_LOCK)}.get(name)
+        locked = getattr(robot, "locked", {})  # what the builder locked, and at which values
         if locked:
             lrows = [[_para(_lit(j)), f"{v:.4g}"] for j, v in locked.items()]
-            out.append(_para("Locked joints and their values (rad, or m for the fingers):"))
+            out.append(_para("Locked joints and their values (rad; m for a prismatic joint such as a finger):"))
             out.append(_table(["joint", "value"], lrows, [60, 40]))
         return out
 

@@ -1014,6 +1014,9 @@ class PinocchioRobot(Robot):
         allow it, else mid-range).
     description : str
         One line saying what was locked and where the operational frame is (for reports).
+    locked : dict of str to float, optional
+        The joints the builder locked and their values (rad, or m for a prismatic joint), as
+        ``_reduce`` fixed them; the documentation's robot pages list them.
 
     Attributes
     ----------
@@ -1032,6 +1035,7 @@ class PinocchioRobot(Robot):
         seeds: dict[str, list[np.ndarray]] | None = None,
         reference_q: np.ndarray | None = None,
         description: str = "",
+        locked: dict[str, float] | None = None,
     ) -> None:
         pin = _pin()
         if model.nq != 3 or model.nv != 3 or model.njoints != 4:
@@ -1052,6 +1056,7 @@ class PinocchioRobot(Robot):
         self.data = model.createData()
         self.frame_id = int(model.getFrameId(frame))
         self.description = description
+        self.locked = dict(locked or {})
         lo = np.array(model.lowerPositionLimit, dtype=float)
         hi = np.array(model.upperPositionLimit, dtype=float)
         lo[np.abs(lo) > 1e10] = -np.inf
@@ -1200,6 +1205,7 @@ class PinocchioRobot(Robot):
             seeds=self._seeds,
             reference_q=self.reference_q,
             description=self.description,
+            locked=self.locked,
         )
         return robot
 
@@ -1360,7 +1366,8 @@ def load_urdf(
         raise RobotModelError(f"{nm}: {len(lock_values)} lock values for {len(lock)} locked joints.")
     reduced = _reduce(model, lock, lock_values, name=nm)
     check_urdf_model(p, [reduced.names[i] for i in range(1, reduced.njoints)], name=nm)
-    return PinocchioRobot(reduced, frame, name=nm, description=f"URDF {p.name}, locked {list(lock)}")
+    return PinocchioRobot(reduced, frame, name=nm, description=f"URDF {p.name}, locked {list(lock)}",
+                          locked=dict(zip(lock, lock_values or (0.0,) * len(lock), strict=True)))
 
 
 # --------------------------------------------------------------------------- built-ins
@@ -1414,6 +1421,7 @@ def ur5(frame: str = "tool0", lock_values: Sequence[float] = (0.0, 0.0, 0.0)) ->
         reference_q=np.array([-0.45, -1.2, 1.9]),
         description="UR5 (example-robot-data), wrist_1/2/3 locked at "
         f"{list(lock_values)} rad, operational frame {frame}",
+        locked=dict(zip(UR5_LOCK, (float(v) for v in lock_values), strict=True)),
     )
 
 
@@ -1447,6 +1455,7 @@ def panda(frame: str = "panda_hand_tcp") -> PinocchioRobot:
         reference_q=np.array([0.0, 0.3, -2.4]),
         description="Franka Panda (example-robot-data), joints 1, 2, 4 active; joint3 = 0, "
         f"joint5 = 0, joint6 = π/2, joint7 = π/4, fingers 0; operational frame {frame}",
+        locked=dict(PANDA_LOCK),
     )
 
 
@@ -1546,7 +1555,8 @@ def puma560(frame: str = "wrist_center", *, armature: bool = True) -> PinocchioR
         published model).
     """
     full = _puma560_full_model(armature=armature)
-    reduced = _reduce(full, ("joint4", "joint5", "joint6"), (0.0, 0.0, 0.0), name="puma560")
+    wrist = {"joint4": 0.0, "joint5": 0.0, "joint6": 0.0}
+    reduced = _reduce(full, tuple(wrist), tuple(wrist.values()), name="puma560")
     seeds = {
         "right_up": [np.array([0.4, 1.4, -3.6]), np.array([0.0, 0.8, -2.6])],
         "right_down": [np.array([0.4, -0.6, 0.6]), np.array([0.0, -0.2, 0.2])],
@@ -1559,6 +1569,7 @@ def puma560(frame: str = "wrist_center", *, armature: bool = True) -> PinocchioR
         reference_q=np.array([0.4, 1.4, -3.6]),
         description="Puma 560 (Corke & Armstrong-Hélouvry 1994 parameters), joints 1-3, wrist "
         f"locked at 0, operational frame {frame}",
+        locked=wrist,
     )
 
 
