@@ -707,8 +707,8 @@ class RobotSpec:
         Extra point mass at the operational frame, kg.
     dof : int
         Active joints: 3 (position of the operational point; the default) or 6 (position
-        and orientation, the ``ur5`` and ``puma560`` built-ins and a URDF locked down to six
-        one-DOF joints).
+        and orientation: the built-ins that offer six joints, as their robot pages say, and a
+        URDF locked down to six one-DOF joints).
     """
 
     name: str = "ur5"

@@ -365,7 +365,7 @@ class Robot(ABC):
     Attributes
     ----------
     name : str
-        Model name (``"ur5"``, ``"panda"``, ``"puma560"``, ``"point"`` or the URDF stem).
+        Model name (a built-in's, :data:`lyapforce.catalogue.BUILTIN_ROBOTS`, or the URDF stem).
     frame : str
         Name of the operational frame whose origin is ``x``.
     joint_names : tuple of str
