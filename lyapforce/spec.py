@@ -48,6 +48,7 @@ __all__ = [
     "SensorSpec",
     "ControllerSpec",
     "INTEGRAL_VARIANTS",
+    "INTEGRAL_CODES",
     "COMPUTATION_DELAYS",
     "IntegralVariant",
     "SensorFilter",
@@ -1259,6 +1260,9 @@ class IntegralVariant(enum.Enum):
 
 #: Force-integral variants of the law (16) in free space, see :class:`ControllerSpec`.
 INTEGRAL_VARIANTS = tuple(v.value for v in IntegralVariant)
+#: Each variant's integer code, its place in :class:`IntegralVariant` (always 0, in_contact 1,
+#: clamped 2): the compiled core's kernels and the exported controllers' ``LF_INTEGRAL_*`` use it.
+INTEGRAL_CODES = {v.value: i for i, v in enumerate(IntegralVariant)}
 
 #: The values of ``controller.computation_delay``, samples.
 COMPUTATION_DELAYS = (0, 1)

@@ -35,9 +35,11 @@ from typing import Any
 import numpy as np
 
 from lyapforce.errors import SpecError
-from lyapforce.spec import Problem, to_dict
+from lyapforce.spec import INTEGRAL_CODES, Problem, to_dict
 from lyapforce.status import SamplePeriodStatus, theorem_scope
 
+# INTEGRAL_CODES (re-exported): each integral variant's code in the exported controllers
+# (LF_INTEGRAL_*) and the compiled core, defined once beside lyapforce.spec.IntegralVariant.
 __all__ = [
     "INTEGRAL_CODES",
     "STEP_CONVENTION",
@@ -51,9 +53,6 @@ __all__ = [
     "header_lines",
     "ascii_text",
 ]
-
-#: Integral variants of ``[controller] integral`` and their code in the exported controllers.
-INTEGRAL_CODES = {"always": 0, "in_contact": 1, "clamped": 2}
 
 #: The sign convention of f, said in the first lines of every exported file.
 SIGN_CONVENTION = (

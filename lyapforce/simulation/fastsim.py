@@ -53,6 +53,7 @@ import numpy as np
 from lyapforce.derivation.results import control_laws
 from lyapforce.errors import interrupted
 from lyapforce.simulation.record import RunRecord
+from lyapforce.spec import INTEGRAL_CODES
 
 __all__ = [
     "CompiledRun",
@@ -1150,8 +1151,9 @@ def run(model: CompiledModel, spec: CompiledRun | None = None, **fields: Any) ->
     return _record(out, float(r.h))
 
 
-#: Integral variants of the kernels, in the order of :class:`lyapforce.spec.IntegralVariant`.
-_INTEGRAL_INDEX = {"always": 0, "in_contact": 1, "clamped": 2}
+#: Integral variants of the kernels: their codes in :data:`lyapforce.spec.INTEGRAL_CODES` (the
+#: order of :class:`lyapforce.spec.IntegralVariant`), which the exported controllers use too.
+_INTEGRAL_INDEX = INTEGRAL_CODES
 
 
 def _ramp(r: CompiledRun) -> tuple:
