@@ -53,6 +53,7 @@ from lyapforce.plant.operational import Arm6, load_arm6
 from lyapforce.runtime.options import merged_options
 from lyapforce.simulation.simulate import RunEnd, SimulationMetrics, run_metrics
 from lyapforce.spec import Gains, Problem
+from lyapforce.status import Controller, Scenario
 
 __all__ = ["Arm6Summary", "Arm6Result", "simulate_arm6", "law16_operational", "equilibrium6", "CONTROLLERS6", "SCENARIOS6", "prepare6",
            "DEFAULT_STEP", "DEFAULT_TANGENTIAL_OFFSET", "DEFAULT_ORIENTATION_OFFSET"]
@@ -63,10 +64,12 @@ DEFAULT_STEP = 1.0e-3
 DEFAULT_TANGENTIAL_OFFSET = 0.01
 #: Start of the contact run: φ − φ_d, rad (so that the run shows the orientation regulated to φ_d).
 DEFAULT_ORIENTATION_OFFSET = (0.03, -0.02, 0.02)
-#: The laws a 6-joint run can apply: the paper's (16) and full compensation (9)+(11).
-CONTROLLERS6 = ("paper", "full")
-#: Where a 6-joint run starts: on the plane (contact) or in free space off it (unplanned).
-SCENARIOS6 = ("contact", "unplanned")
+#: The laws a 6-joint run can apply: the paper's (16) and full compensation (9)+(11), every
+#: :class:`~lyapforce.status.Controller`.
+CONTROLLERS6 = tuple(Controller)
+#: Where a 6-joint run starts: on the plane (contact) or in free space off it (unplanned);
+#: the set-point change of :class:`~lyapforce.status.Scenario` is not offered.
+SCENARIOS6 = (Scenario.CONTACT, Scenario.UNPLANNED)
 #: Largest joint speed before a run is called diverged, rad/s.
 _QD_MAX = 1.0e3
 
