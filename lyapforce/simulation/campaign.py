@@ -64,6 +64,7 @@ __all__ = [
     "CampaignSummary",
     "CampaignResult",
     "sample_campaign",
+    "draw_surface",
     "run_sample",
     "summarize",
     "run_campaign",
@@ -288,6 +289,40 @@ def _tilted(n: np.ndarray, tilt_rad: float, azimuth: float) -> np.ndarray:
     return out / np.linalg.norm(out)
 
 
+def draw_surface(
+    rng: np.random.Generator, env: Any, stiffness: bool, tilt_max_deg: float
+) -> tuple[float, float, np.ndarray]:
+    """One run's surface, drawn as both campaigns draw it (the 3-coordinate and the 6-joint one).
+
+    In this order from ``rng``: k log-uniform in ``[env.stiffness_min, env.stiffness_max]`` (only
+    when ``stiffness``; else ``env.stiffness``), then a tilt uniform in ``[0, tilt_max_deg]`` and
+    its azimuth uniform in ``[0, 2π)``, about which the plane's normal is turned.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The campaign's generator (its state advances by two or three draws).
+    env : EnvironmentSpec
+        The nominal plane and its stiffness range.
+    stiffness : bool
+        Draw k (else the nominal stiffness).
+    tilt_max_deg : float
+        Largest tilt of the plane, degrees.
+
+    Returns
+    -------
+    tuple of (float, float, ndarray)
+        The stiffness k (N/m), the tilt (rad) and the tilted unit normal.
+    """
+    if stiffness:
+        k = float(math.exp(rng.uniform(math.log(env.stiffness_min), math.log(env.stiffness_max))))
+        k = min(max(k, env.stiffness_min), env.stiffness_max)
+    else:
+        k = env.stiffness
+    tilt = math.radians(tilt_max_deg) * float(rng.uniform(0.0, 1.0))
+    return k, tilt, _tilted(env.n, tilt, float(rng.uniform(0.0, 2.0 * math.pi)))
+
+
 def sample_campaign(
     problem: Problem, runs: int, *, uncertainty: Uncertainty | None = None, seed: int = 0
 ) -> list[CampaignSample]:
@@ -313,17 +348,10 @@ def sample_campaign(
     unc = uncertainty or Uncertainty()
     rng = np.random.default_rng(seed)
     env = problem.environment
-    n0 = env.n
     lo, hi = unc.start_offset_range
     out = []
     for i in range(int(runs)):
-        if unc.stiffness:
-            k = float(math.exp(rng.uniform(math.log(env.stiffness_min), math.log(env.stiffness_max))))
-            k = min(max(k, env.stiffness_min), env.stiffness_max)
-        else:
-            k = env.stiffness
-        tilt = math.radians(unc.tilt_max_deg) * float(rng.uniform(0.0, 1.0))
-        n = _tilted(n0, tilt, float(rng.uniform(0.0, 2.0 * math.pi)))
+        k, tilt, n = draw_surface(rng, env, unc.stiffness, unc.tilt_max_deg)
         out.append(
             CampaignSample(
                 index=i,

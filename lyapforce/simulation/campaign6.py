@@ -47,9 +47,9 @@ from lyapforce.simulation.arm6 import Arm6Result, simulate_arm6
 from lyapforce.simulation.campaign import (
     RunPlan,
     _continuous_step,
-    _tilted,
     _worst,
     check_settings,
+    draw_surface,
     execute_runs,
 )
 from lyapforce.spec import Gains, Problem
@@ -407,13 +407,7 @@ def sample_campaign6(
     env = problem.environment
     out = []
     for i in range(int(runs)):
-        if unc.stiffness:
-            k = float(math.exp(rng.uniform(math.log(env.stiffness_min), math.log(env.stiffness_max))))
-            k = min(max(k, env.stiffness_min), env.stiffness_max)
-        else:
-            k = env.stiffness
-        tilt = math.radians(unc.tilt_max_deg) * float(rng.uniform(0.0, 1.0))
-        n = _tilted(env.n, tilt, float(rng.uniform(0.0, 2.0 * math.pi)))
+        k, tilt, n = draw_surface(rng, env, unc.stiffness, unc.tilt_max_deg)
         offset = unc.tangential_offset_max * float(rng.uniform(-1.0, 1.0))
         dphi = unc.orientation_offset_max * rng.uniform(-1.0, 1.0, size=3)
         out.append(Campaign6Sample(
