@@ -25,19 +25,18 @@ from lyapforce.cli._common import (
     num,
     override_flags,
     rho_window_text,
-    robustness_rho,
     robustness_text,
 )
-from lyapforce.export.design_json import bounds_json
+from lyapforce.export.design_json import check_document
 from lyapforce.gains.workflow import problem_bounds
 from lyapforce.presentation.format import gain_flags_text, linearized_verdict_text, prose
-from lyapforce.spec import positive_number, to_dict
+from lyapforce.spec import positive_number
 from lyapforce.status import LINEAR_SEARCH_ANY_SPD, BoundsKind, theorem_scope
 
 if TYPE_CHECKING:  # the conditions are imported when the command runs, not for --help
     from lyapforce.analysis.conditions import CheckResult
 
-__all__ = ["register", "check_command", "render_check", "check_json", "render_headline",
+__all__ = ["register", "check_command", "render_check", "render_headline",
            "repair_command_line", "EXIT_CERTIFIED", "EXIT_NOT_CERTIFIED"]
 
 #: Exit code of ``check`` when the gains are certified.
@@ -230,27 +229,6 @@ def render_headline(  # noqa: ANN001 - lazily imported types
     return "\n".join(lines)
 
 
-def check_json(res: CheckResult) -> dict:
-    """The JSON document of ``lyapforce check --json``.
-
-    Keys: ``certified``, ``rho_interval`` (null when empty), ``rho``, ``rho_rule``,
-    ``conditions`` (per equation: ``holds``, ``slack``, ``relative_slack``), ``margins``
-    (``dissipation``, ``dissipation_scaled``, ``robustness``: γ* is a supremum over ρ, attained
-    as ρ → ρ_42, not a value at ``rho``), ``gains``, ``bounds``,
-    ``certificate`` (matrices, eigenvalues, ṡ_n² coefficients, rtol), ``reason``.
-
-    Parameters
-    ----------
-    res : CheckResult
-        The result.
-
-    Returns
-    -------
-    dict
-    """
-    return to_dict(res)
-
-
 @guarded
 @override_flags()
 def check_command(
@@ -296,24 +274,8 @@ def check_command(
 
         lin = linearized_verdict(gains, bounds, stiffness)
     if as_json:
-        doc = check_json(res)
-        doc["bounds"]["kind"] = str(kind)
-        if pb is not None:  # the same block as tune --json: kind, proven, branch of each extreme
-            doc["bounds"].update({k: v for k, v in bounds_json(pb).items() if k not in doc["bounds"]})
-        else:
-            doc["bounds"].update(proven=kind.proved, branches=[], extreme_branches=dict.fromkeys(
-                ("lambda_min", "lambda_max", "phi", "sigma_min_J")))
-        if pb is not None and pb.result.coordinates is not None:  # 6-DOF: coordinates, k_P·L² N·m/rad
-            from lyapforce.plant.bounds import six_dof_document
-
-            doc["six_dof"] = six_dof_document(pb.result.coordinates, gains.kp)
-        doc["linearized"] = None if lin is None else linearized_json(lin)
-        doc["scope"] = theorem_scope(kind, certified=res.certified).document()
-        doc["robustness_rho"] = robustness_rho(res)
-        doc["linearized_scope"] = None if lin is None else LINEAR_SEARCH_ANY_SPD.document()
-        if not res.certified:
-            doc["repair_command"] = repair_command_line(res, stiffness, problem)
-        emit_json(doc)
+        emit_json(check_document(res, kind, pb, lin, repair_command=None if res.certified
+                                 else repair_command_line(res, stiffness, problem)))
     else:
         region = None
         if problem is not None and res.certified:  # the problem file gives the task and e_max
@@ -350,21 +312,6 @@ def _load_checked_problem(path: Path, flags: Overrides):  # noqa: ANN202 - Probl
 
     exported = load_parameter_file(path)
     return flags.apply(replace(exported.problem, gains=exported.gains))
-
-
-def linearized_json(lin) -> dict:  # noqa: ANN001 - LinearizedVerdict, imported lazily
-    """The ``linearized`` entry of ``check --json``: ``stable``, ``max_real_part`` and the rest.
-
-    Parameters
-    ----------
-    lin : LinearizedVerdict
-        The verdict of :func:`lyapforce.analysis.linear.linearized_verdict`.
-
-    Returns
-    -------
-    dict
-    """
-    return to_dict(lin)
 
 
 def render_linearized(lin) -> str:  # noqa: ANN001 - LinearizedVerdict or None

@@ -1,7 +1,8 @@
 """The JSON documents of the commands' ``--json`` outputs, built from a design.
 
-The provenance keys every command shares (:func:`design_json`, with :func:`bounds_json`), and
-``lyapforce tune --json``'s own document (:func:`tune_json`, :func:`requirement_json`). The
+The provenance keys every command shares (:func:`design_json`, with :func:`bounds_json`),
+``lyapforce tune --json``'s own document (:func:`tune_json`, :func:`requirement_json`) and
+``lyapforce check --json``'s (:func:`check_document`). The
 CLI only prints them; the documents are decided here, beside ``report.json``
 (:mod:`lyapforce.export.report_json`).
 """
@@ -13,7 +14,7 @@ from typing import Any
 from lyapforce.spec import to_dict
 from lyapforce.status import LINEAR_SEARCH_ANY_SPD
 
-__all__ = ["design_json", "bounds_json", "requirement_json", "tune_json"]
+__all__ = ["design_json", "bounds_json", "requirement_json", "tune_json", "check_document"]
 
 
 def design_json(run: Any) -> dict[str, Any]:
@@ -167,3 +168,54 @@ def tune_json(run: Any) -> dict:
         "limits_used": to_dict(r.limits),
         "requirement": requirement_json(run),
     }
+
+
+def check_document(res: Any, kind: Any, pb: Any = None, lin: Any = None, *,
+                   repair_command: str | None = None) -> dict:
+    """The JSON document of ``lyapforce check --json``.
+
+    Keys: those of the :class:`~lyapforce.analysis.conditions.CheckResult` (``certified``,
+    ``rho_interval`` (null when empty), ``rho``, ``rho_rule``, ``conditions`` (per equation:
+    ``holds``, ``slack``, ``relative_slack``), ``margins`` (``dissipation``,
+    ``dissipation_scaled``, ``robustness``: γ* is a supremum over ρ, attained as ρ → ρ_42, not a
+    value at ``rho``), ``gains``, ``bounds``, ``certificate`` (matrices, eigenvalues, ṡ_n²
+    coefficients, rtol), ``reason``); ``bounds`` also carries ``kind``, ``proven``, the
+    ``branches`` and each extreme's branch (as ``tune --json``); then ``six_dof`` for a 6-DOF
+    problem, ``linearized`` and ``linearized_scope`` (null without a stiffness range),
+    ``scope``, ``robustness_rho`` and, when not certified, ``repair_command``.
+
+    Parameters
+    ----------
+    res : CheckResult
+        :func:`lyapforce.analysis.conditions.check`.
+    kind : BoundsKind
+        How the bounds were obtained.
+    pb : ProblemBounds, optional
+        The problem's bounds (None: bounds given by flags).
+    lin : LinearizedVerdict, optional
+        :func:`lyapforce.analysis.linear.linearized_verdict` over the stiffness range.
+    repair_command : str, optional
+        The command that finds the nearest certified gains (used when not certified).
+
+    Returns
+    -------
+    dict
+    """
+    from lyapforce.analysis.conditions import robustness_rho
+    from lyapforce.status import theorem_scope
+
+    doc = to_dict(res)
+    doc["bounds"]["kind"] = str(kind)
+    if pb is not None:  # the same block as tune --json: kind, proven, branch of each extreme
+        doc["bounds"].update({k: v for k, v in bounds_json(pb).items() if k not in doc["bounds"]})
+    else:
+        doc["bounds"].update(proven=kind.proved, branches=[], extreme_branches=dict.fromkeys(
+            ("lambda_min", "lambda_max", "phi", "sigma_min_J")))
+    doc.update(_six_dof_json(pb, res.gains.kp))  # 6-DOF: coordinates, k_P·L² N·m/rad
+    doc["linearized"] = None if lin is None else to_dict(lin)
+    doc["scope"] = theorem_scope(kind, certified=res.certified).document()
+    doc["robustness_rho"] = robustness_rho(res)
+    doc["linearized_scope"] = None if lin is None else LINEAR_SEARCH_ANY_SPD.document()
+    if not res.certified:
+        doc["repair_command"] = repair_command
+    return doc
