@@ -48,6 +48,7 @@ __all__ = [
     "SensorSpec",
     "ControllerSpec",
     "INTEGRAL_VARIANTS",
+    "INTEGRAL_CODES",
     "COMPUTATION_DELAYS",
     "IntegralVariant",
     "SensorFilter",
@@ -707,8 +708,8 @@ class RobotSpec:
         Extra point mass at the operational frame, kg.
     dof : int
         Active joints: 3 (position of the operational point; the default) or 6 (position
-        and orientation, the ``ur5`` and ``puma560`` built-ins and a URDF locked down to six
-        one-DOF joints).
+        and orientation: the built-ins that offer six joints, as their robot pages say, and a
+        URDF locked down to six one-DOF joints).
     """
 
     name: str = "ur5"
@@ -1259,6 +1260,9 @@ class IntegralVariant(enum.Enum):
 
 #: Force-integral variants of the law (16) in free space, see :class:`ControllerSpec`.
 INTEGRAL_VARIANTS = tuple(v.value for v in IntegralVariant)
+#: Each variant's integer code, its place in :class:`IntegralVariant` (always 0, in_contact 1,
+#: clamped 2): the compiled core's kernels and the exported controllers' ``LF_INTEGRAL_*`` use it.
+INTEGRAL_CODES = {v.value: i for i, v in enumerate(IntegralVariant)}
 
 #: The values of ``controller.computation_delay``, samples.
 COMPUTATION_DELAYS = (0, 1)
