@@ -209,7 +209,9 @@ class SamplePeriodStatus(Described):
     )
     MET = (
         "met",
-        "The sampled-data loop (zero-order hold) at T is stable over the checked (B, k) vertices.",
+        "The sampled-data loop (zero-order hold) at T, with the problem's sensor chain and "
+        "computation delay, loses no stability on the first-loss scan in k over [k_min, k_max] "
+        "(that of k_max_sampled): a scan, not a proof for every (β, k).",
         "",
     )
     MET_KF_CAPPED = (

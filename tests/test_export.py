@@ -575,3 +575,23 @@ def test_cli_export_refuses_a_file_as_out_folder_before_any_work(tmp_path):
     r = runner.invoke(app, ["export", str(UR5_SENSOR), "--out", str(tmp_path / "o")])
     assert r.exit_code == 2 and "--format" in r.output and "ros2-admittance" in r.output
     assert target.read_text() == "x" and not (tmp_path / "o").exists()
+
+
+def test_scope_names_the_digital_loop_and_its_scan(base):
+    """The sample-period line of every file is the loop's one sentence and the scan tune ran
+    (never "vertices"); a computation delay is said as the code runs it (the first sample after a
+    reset applies its own u); a loop unstable at k_min says so, not "first lost at k = 0"."""
+    from lyapforce.analysis.digital_loop import DigitalLoop
+    from lyapforce.export.controller import header_lines
+
+    text = " ".join(header_lines(controller_export(base)))
+    assert DigitalLoop.from_problem(base.problem).describe() in text
+    assert "stable on a scan of 275 (β, k) points" in text and "vertices" not in text
+    assert "zeta 0.707" in c_header(controller_export(base))  # ASCII in the C header
+    delayed = controller_export(_variant_design(base, {}, dict(integral="in_contact", computation_delay=1)))
+    line, = (t for t in header_lines(delayed) if t.startswith("Computation delay"))
+    assert "applies its own u" in line and "u = 0" not in line
+    bad = design(base.problem, {"kp": 400.0, "kd": 10.0, "kf": 1.0, "ki": 5.0}, bounds=base.bounds,
+                 show_progress=False)
+    text = " ".join(header_lines(controller_export(bad, forced=True)))
+    assert "UNSTABLE: already unstable at the range's k_min = 5000 N/m" in text and "k = 0 N/m" not in text

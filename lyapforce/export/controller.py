@@ -320,12 +320,7 @@ def _scope_lines(design: Any, T: float) -> tuple[str, ...]:
     if env.stiffness_min is not None:
         lines.append(f"environment stiffness k in [{env.stiffness_min:.6g}, {env.stiffness_max:.6g}] N/m "
                      f"(plane normal n = {list(env.normal)}, through {list(env.point)})")
-    sampled = ("" if design.sampled is None else
-               f" (largest spectral radius {design.sampled.spectral_radius:.6g} over "
-               f"{design.sampled.samples} (B, k) samples: the linearised sampled-data loop with "
-               "this sensor chain, B and k frozen; evidence for the digital loop, outside the "
-               "theorem, which is continuous-time)")
-    lines.append(f"sample period T = {T:.6g} s: {design.sample_period.describe()}{sampled}")
+    lines.append(f"sample period T = {T:.6g} s: {_sampled_scope(design)}")
     lines.append(
         "not covered: contact losses and the impact (the theorem assumes permanent contact), "
         "noise, actuator limits and torque-rate saturation, a different T, filter or delay, "
@@ -333,6 +328,28 @@ def _scope_lines(design: Any, T: float) -> tuple[str, ...]:
         "with these numbers is not certified)."
     )
     return tuple(lines)
+
+
+def _sampled_scope(design: Any) -> str:
+    """The sample-period line of the scope: the loop's one sentence, then what its scan found."""
+    v = design.sampled
+    if v is None:
+        return design.sample_period.describe()
+    loop = getattr(v, "loop", None)
+    head = "" if loop is None else loop.describe() + " "
+    method = getattr(v, "method", "")
+    loss = getattr(v, "first_loss", None)
+    if v.stable:
+        found = (f"The sampled-data loop is stable on a scan of {v.samples} (β, k) points, largest spectral "
+                 f"radius {v.spectral_radius:.6g}")
+    else:
+        where = ("" if loss is None else
+                 f": already unstable at the range's k_min = {loss[1]:.4g} N/m" if not loss[0] else
+                 f": stability is first lost at k = {loss[0]:.4g} N/m")
+        found = f"The sampled-data loop is UNSTABLE{where} (spectral radius {v.spectral_radius:.6g})"
+    return (f"{head}{found}" + (f" ({method})" if method else "")
+            + ": the linearised sampled-data loop, B and k frozen; evidence for the digital loop, "
+            "outside the theorem, which is continuous-time.")
 
 
 def controller_export(design: Any, *, forced: bool = False, m: int | None = None,
@@ -417,7 +434,7 @@ def controller_export(design: Any, *, forced: bool = False, m: int | None = None
 _ASCII = {"λ": "lambda", "Φ": "Phi", "ρ": "rho", "‖": "|", "⪯": "<=", "≤": "<=", "≥": ">=", "∈": "in",
           "—": "-", "–": "-", "ẋ": "xdot", "ᵀ": "^T", "⁻¹": "^-1", "·": " ", "√": "sqrt", "×": "x",
           "’": "'", "“": '"', "”": '"', "→": "->", "∫": "integral", "φ": "phi", "β": "beta",
-          "ω": "omega", "π": "pi", "θ": "theta", "σ": "sigma", "₀": "0", "₁": "1", "₂": "2", "₃": "3",
+          "ω": "omega", "ζ": "zeta", "π": "pi", "θ": "theta", "σ": "sigma", "₀": "0", "₁": "1", "₂": "2", "₃": "3",
           "₆": "6", "²": "^2", "³": "^3", "⊗": "(x)", "≈": "~", "…": "...", "−": "-",
           "ṡ": "sdot", "ₙ": "_n", "ₚ": "_p", "ₘ": "_m", "ᴹ": "_M"}
 
@@ -504,6 +521,6 @@ def header_lines(ctrl: ControllerExport) -> list[str]:
         lines.append(f"Force sensor: no filter, delay {s.delay_samples} sample(s).")
     if ctrl.computation_delay:
         lines.append(f"Computation delay: the u computed at sample j is applied at sample j + "
-                     f"{ctrl.computation_delay} (u = 0 until then after a reset).")
+                     f"{ctrl.computation_delay} (the first sample after a reset applies its own u).")
     lines += ["", "What the certificate covers (and does not):", *(f"- {t}" for t in ctrl.scope)]
     return lines

@@ -102,8 +102,10 @@ def sampled_verdict_text(verdict: object, capped: object = None, *, plain: bool 
                     f"spectral radius {fmt(v.spectral_radius, 6, plain=plain)} ({method})")
         else:
             k_loss = loss[0] if loss is not None and loss[0] is not None else v.worst_k
-            text = (head + f"sampled-data loop UNSTABLE: stability is first lost at k = "
-                    f"{fmt(k_loss, 4, plain=plain)} N/m (spectral radius "
+            where = (f"already unstable at the range's k_min = {fmt(loss[1], 4, plain=plain)} N/m"
+                     if loss is not None and not k_loss else
+                     f"stability is first lost at k = {fmt(k_loss, 4, plain=plain)} N/m")
+            text = (head + f"sampled-data loop UNSTABLE: {where} (spectral radius "
                     f"{fmt(v.spectral_radius, 6, plain=plain)} at β = "
                     f"{fmt(v.worst_B[0][0], 4, plain=plain)} kg; {method})")
     else:
