@@ -266,6 +266,33 @@ def test_the_sample_period_constraint_is_the_envelopes_scan(tmp_path):
                                                    "k_max_sampled": [1.0, 1.0e10]}
 
 
+def test_tune_refuses_the_case_with_the_envelopes_number(tmp_path):
+    """Issue 24's 2 ms case through `tune` (it designs its own gains within the default limits):
+    none keeps the loop stable over [2e3, 3.8e6] N/m, exit 1, and the message gives where the last
+    design loses stability -- the envelope's k_max_sampled of those gains, not a bare radius."""
+    import re
+
+    from typer.testing import CliRunner
+
+    from lyapforce.analysis.stiffness import SamplePeriodConstraint
+    from lyapforce.cli import app
+    from lyapforce.gains.workflow import problem_bounds
+    from lyapforce.spec import Gains, load_problem
+
+    path = tmp_path / "case1.toml"
+    path.write_text(_CASE_SAMPLE_PERIOD, encoding="utf-8")
+    r = CliRunner().invoke(app, ["tune", str(path)])
+    assert r.exit_code == 1, r.output
+    out = " ".join(r.output.split())
+    m = re.search(r"k_P = (\S+), k_D = (\S+), k_F = (\S+), k_I = (\S+)\) loses stability at k = (\S+) N/m, "
+                  r"inside \[2000, 3\.8e\+06\] N/m on the scan of k_max_sampled", out)
+    assert m, out
+    kp, kd, kf, ki, k_loss = (float(v) for v in m.groups())
+    prob = load_problem(path)
+    lim = SamplePeriodConstraint.from_problem(prob, problem_bounds(prob).plant).limit(Gains(kp, kd, kf, ki))
+    assert lim.k_max == pytest.approx(k_loss, rel=5e-3)  # the gains are printed to 4 digits
+
+
 def test_no_gains_meeting_the_requirements_exits_1_not_2():
     import typer
 

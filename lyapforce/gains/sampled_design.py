@@ -107,9 +107,16 @@ def tune_sampled(
         # Lower the k_F ceiling just below the largest passing value and design again.
         lim = replace(lim, kf=Range(lim.kf.lo, max(lim.kf.lo, 0.99 * kf), "limits.kf"))
     T = constraint.sample_period
+    loss = verdict.first_loss
+    k_lo, k_hi = constraint.stiffness
+    where = ("" if loss is None else
+             f" already at k_min = {loss[1]:.4g} N/m" if not loss[0] else
+             f" at k = {loss[0]:.4g} N/m, inside [{k_lo:.4g}, {k_hi:.4g}] N/m")
     raise InfeasibleError(
-        f"no certified gains within the limits keep the sampled-data loop stable at T = {T:g} s "
-        f"(spectral radius {verdict.spectral_radius:.4g} for the last design).",
+        f"no certified gains within the limits keep the sampled-data loop stable at T = {T:g} s: "
+        f"the last design (k_P = {res.gains.kp:.4g}, k_D = {res.gains.kd:.4g}, k_F = {res.gains.kf:.4g}, "
+        f"k_I = {res.gains.ki:.4g}) loses stability{where} on the scan of k_max_sampled "
+        f"(spectral radius {verdict.spectral_radius:.6g}).",
         blocking=("simulation.sample_period", "limits.kf.min", "limits.kd.max"),
         suggestion=sampled_hint(limits),
     )
