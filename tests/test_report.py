@@ -792,8 +792,8 @@ def test_html_envelope_section_has_the_numbers_scope_summary_and_figure(envelope
     for printed in _envelope_numbers(env):
         assert printed in section, f"{printed!r} missing from the envelope section"
     # Each number is labelled in words, not with its JSON key.
-    for label in ("largest stiffness, continuous loop", "largest stiffness, digital loop at T = 1 ms "
-                  "with a 100 Hz low-pass force filter", "largest approach speed without bounce"):
+    for label in ("largest stiffness, continuous loop", f"largest stiffness, {env.loop.describe()[:-1]}: ",
+                  "largest approach speed without bounce"):
         assert label in section
     for key in ("k_max_continuous", "k_max_sampled", "approach_speed_max"):
         assert key not in section, f"the JSON key {key!r} is shown to the reader"

@@ -13,7 +13,7 @@ import numpy as np
 
 from lyapforce.analysis.stiffness import STIFFNESS_RANGE
 from lyapforce.job import Beyond, JobResult, Run, envelope_scope_text
-from lyapforce.report._format import fmt, fmt_interval, fmt_vec, sensor_text
+from lyapforce.report._format import fmt, fmt_interval, fmt_vec
 from lyapforce.report.math import MathConversionError, prose, to_typst
 from lyapforce.report.wording import (
     CAMPAIGN6_METRICS,
@@ -344,7 +344,6 @@ def _envelope(job: JobResult) -> dict[str, Any] | None:
     else:
         speed = fmt(a.speed_max)
     mf = "" if a.max_force is None else f" and peak force ≤ design.max_force = {fmt(a.max_force)} N"
-    period = "continuous" if T <= 0 else f"T = {fmt(T * 1e3)} ms"
     # Labels in words: the JSON keys (k_max_continuous, k_max_sampled, approach_speed_max) are
     # for programs, not for a reader of the report.
     numbers = [
@@ -353,8 +352,11 @@ def _envelope(job: JobResult) -> dict[str, Any] | None:
          "continuous-time loop is stable, Routh–Hurwitz in closed form, worst at β = λ_M (N/m)",
          "value": continuous},
         {"id": "envelope-k-sampled",
-         "label": f"largest stiffness, digital loop at {period} with {sensor_text(env.sensor)}: the same "
-         "for the sampled loop (exact zero-order hold; scan and bisection) (N/m)", "value": sampled},
+         # the loop's one sentence (DigitalLoop.describe), as every digital figure names it
+         "label": (f"largest stiffness, {env.loop.describe()[:-1]}: the same for the sampled loop (exact "
+                   "zero-order hold; first loss on a scan in k, then bisection) (N/m)") if T > 0 else
+                  "largest stiffness, digital loop: none, the controller is continuous-time (N/m)",
+         "value": sampled},
         {"id": "envelope-speed",
          "label": f"largest approach speed without bounce: the fastest set-point approach with no loss "
          f"of contact after the impact{mf}, worst over k in [{fmt(env.stiffness_range[0])}, "
