@@ -959,3 +959,20 @@ def test_report_json_gains_the_rates_and_the_spectral_radius_the_terminal_prints
     assert {"spectral_radius", "digital_loop"} <= set(sp["properties"]["sample_period"]["properties"])
     doc = job_document(synthetic_job())
     assert "force_rate_max" in doc["margins"] and "decay_rate_samples" in doc["margins"]
+
+
+def test_report_json_envelope_names_the_loop_of_the_other_digital_figures(envelope_job):
+    """k_max_sampled and the approach speed in report.json carry the loop they are of, the same
+    one the sample-period figures carry (issue 24: every digital figure names the same loop)."""
+    import jsonschema
+
+    from lyapforce.export.report_json import job_document_schema
+
+    job, _ = envelope_job
+    doc = job_document(job)
+    loop = doc["envelope"]["digital_loop"]
+    assert loop == job.envelope.loop.document()
+    assert loop["description"].startswith("digital loop: ZOH at T = 1 ms")
+    if doc["linearised"] is not None and doc["linearised"]["sample_period"]["digital_loop"] is not None:
+        assert doc["linearised"]["sample_period"]["digital_loop"]["description"] == loop["description"]
+    jsonschema.validate(json.loads(json.dumps(doc)), job_document_schema())

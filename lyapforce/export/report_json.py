@@ -143,6 +143,9 @@ def job_document(job: JobResult) -> dict[str, Any]:
             "approach_speed_max": e.approach.speed_max,
             "summary": e.summary(),
             "sample_period": e.sample_period,
+            # the loop k_max_sampled and the approach speed are of (the sentence every digital
+            # figure names)
+            "digital_loop": None if e.sample_period <= 0 else e.loop.document(),
             "k_max_sampled_detail": to_dict(e.k_max_sampled),
             "approach": to_dict(e.approach),
             "checks": [to_dict(c) for c in e.checks],
@@ -310,6 +313,7 @@ def job_document_schema() -> dict[str, Any]:
     envelope = obj({
         "k_max_continuous": num, "k_max_sampled": num, "approach_speed_max": num,
         "summary": {"type": "string"}, "sample_period": num,
+        "digital_loop": {"type": ["object", "null"]},
         "k_max_sampled_detail": _dataclass_schema(SampledStiffnessLimit),
         "approach": _dataclass_schema(ApproachLimit),
         "checks": {"type": "array", "items": _dataclass_schema(ApproachCheck)},
