@@ -364,6 +364,47 @@ def test_the_approach_requirement_is_judged_on_the_envelopes_number(tmp_path):
     assert not results[0.0058][0] and results[0.0058][2].startswith("design requirement NOT met")
 
 
+def test_a_fragmented_approach_pass_set_is_said_to_be_a_scan():
+    """Issue 24's approach case in its pattern (λ in [2, 10] kg, k up to 5e4 N/m, grazing rebounds
+    at β = 10 kg, k = 5e4 N/m): the pass set in speed is fragmented -- a dense scan of 501 speeds
+    below the envelope's limit finds some that lose contact, on the envelope's own (β, k) grid.
+    The issue's gains for that case are not in its text, so the case is rebuilt with these gains.
+    A requirement inside the fragmented zone is judged on the envelope's number and said to rest
+    on a scan, never on "every" speed."""
+    from dataclasses import replace as dc_replace
+
+    from lyapforce.cli.tune import _requirement_lines
+    from lyapforce.gains.workflow import design
+    from lyapforce.simulation.approach import _grid, approach_runs, approach_task
+
+    data = {"bounds": {"lambda_min": 2.0, "lambda_max": 10.0, "phi": 0.0},
+            "environment": {"normal": [0.0, 0.0, 1.0], "point": [0.0, 0.0, 0.0], "stiffness": 1.0e4,
+                            "stiffness_min": 5.0e3, "stiffness_max": 5.0e4},
+            "task": {"position": [0.0, 0.0, 0.01], "force": 10.0},
+            "gains": {"kp": 2000.0, "kd": 150.0, "kf": 0.5, "ki": 5.0},
+            "controller": {"integral": "in_contact"}, "design": {"approach_speed": 0.0057},
+            "simulation": {"duration": 5.0, "sample_period": 0.001, "start_offset": 0.02}}
+    prob = problem_from_dict(data)
+    d = design(prob)
+    v_env = d.envelope_requirement.approach.speed_max
+    assert 0.0057 < v_env < 0.0058 and d.envelope_requirement.met
+    lines = " ".join(_requirement_lines(d))
+    assert lines.startswith("design requirement met") and f"{v_env:.4g} m/s" in lines
+    assert "on a scan of set-point speeds" in lines and "every" not in lines
+    # the fragments: dense speeds below the requirement, on the envelope's 3 x 3 (β, k) grid
+    g = Gains(2000.0, 150.0, 0.5, 5.0)
+    BB, KK = (a.ravel() for a in np.meshgrid(_grid(2.0, 10.0, 3), _grid(5e3, 5e4, 3), indexing="ij"))
+    vs = np.linspace(0.005, 0.0057, 501)
+    task = approach_task(prob)
+    res = approach_runs(g, np.tile(BB, vs.size), np.tile(KK, vs.size), np.repeat(vs, BB.size),
+                        task=dc_replace(task))
+    ok = res.ok.reshape(vs.size, BB.size)
+    lost = ~ok.all(axis=1)
+    assert 0 < lost.sum() < 0.05 * vs.size  # a few grazing rebounds, not a band
+    assert ok[lost][:, BB.size - 1].sum() == 0  # all at the grid's β = 10 kg, k = 5e4 N/m
+    assert ok[:, :-1].all()
+
+
 def test_envelope_refuses_a_delay_too_long_to_analyse_with_exit_2(tmp_path):
     from typer.testing import CliRunner
 
