@@ -87,6 +87,12 @@ def test_the_report_keeps_the_printed_integral_as_the_comparison_case(default_jo
     assert text.startswith("with the integral as printed in (16) (always): ")
     # the printed integral winds up in free space: it bounces where in_contact does not
     assert "no bounce-free approach" in text
+    # ... and its bounce and peaks at the default's set-point speed, beside the recommended law's
+    at, own = env.comparison_at, env.approach_at
+    assert at.speed == own.speed == 0.02 and at.runs == own.runs == 9
+    assert at.lost_contact > 0 and own.lost_contact == 0 and at.peak_force > own.peak_force
+    assert (f"at the set point speed 0.02 m/s: peak force {at.peak_force:.4g} N, {at.lost_contact} of 9 "
+            f"(β, k) runs lose contact (in_contact integral: {own.peak_force:.4g} N, 0 of 9)") in text
     rows = {r["label"]: r["value"] for g in summary_groups(default_job) for r in g["rows"]}
     assert rows["comparison case: the paper's integral as printed"].startswith(
         "with the integral as printed in (16) (always)")

@@ -68,9 +68,11 @@ from lyapforce.analysis.stiffness import (
 from lyapforce.runtime.numfmt import fmt
 from lyapforce.simulation.approach import (
     SPEED_RANGE,
+    ApproachAtSpeed,
     ApproachCheck,
     ApproachLimit,
     ImpactMap,
+    approach_at_speed,
     approach_task,
     confirm_approach,
     envelope_approach,
@@ -126,6 +128,11 @@ class Envelope:
     comparison : ApproachLimit or None
         The same approach with the integral as printed in (16) (``always``), the comparison
         case, when the problem's controller uses another variant (None otherwise).
+    comparison_at : ApproachAtSpeed or None
+        The comparison case's peak force and contact losses at the problem's set-point speed
+        (``controller.approach_speed_limit``; the slowest speed scanned when none is set).
+    approach_at : ApproachAtSpeed or None
+        The same runs with the problem's own integral variant, beside the comparison.
     """
 
     gains: Gains
@@ -144,6 +151,8 @@ class Envelope:
     notes: tuple[str, ...] = field(default_factory=tuple)
     requirement: Any = None
     comparison: ApproachLimit | None = None
+    comparison_at: ApproachAtSpeed | None = None
+    approach_at: ApproachAtSpeed | None = None
 
     def summary(self, *, plain: bool = True) -> str:
         """One line: "stable on surfaces up to … N/m at T = … ms with a … Hz filter; …".
@@ -189,14 +198,23 @@ class Envelope:
         c = self.comparison
         if c is None:
             return None
+        at, own = self.comparison_at, self.approach_at
+        peaks = "" if at is None else (
+            f"; at {'the set point' if self.controller.approach_speed_limit else 'the slowest scanned'} "
+            f"speed {fmt(at.speed, 3, plain=plain)} m/s: peak force {fmt(at.peak_force, 4, plain=plain)} N, "
+            f"{at.lost_contact} of {at.runs} (β, k) runs lose contact"
+            + ("" if own is None else
+               f" ({self.controller.integral} integral: {fmt(own.peak_force, 4, plain=plain)} N, "
+               f"{own.lost_contact} of {own.runs})"))
         if c.speed_max is None:
             return (f"with the integral as printed in (16) (always): no bounce-free approach down "
                     f"to {SPEED_RANGE[0]:g} m/s ({c.failure})"
                     + ("" if c.peak_force is None else
-                       f"; peak force {fmt(c.peak_force, 4, plain=plain)} N"))
+                       f"; peak force {fmt(c.peak_force, 4, plain=plain)} N") + peaks)
         return (f"with the integral as printed in (16) (always): bounce-free on a scan of "
                 f"set-point speeds up to {fmt(c.speed_max, 3, plain=plain)} m/s"
-                + ("" if c.peak_force is None else f", peak force {fmt(c.peak_force, 4, plain=plain)} N"))
+                + ("" if c.peak_force is None else f", peak force {fmt(c.peak_force, 4, plain=plain)} N")
+                + peaks)
 
     def _impact_text(self, plain: bool = True) -> str:
         a = self.approach
@@ -260,7 +278,10 @@ class Envelope:
             "digital_loop": None if self.sample_period <= 0 else self.loop.document(),
             "comparison": None if self.comparison is None else {
                 "integral": "always", "approach_speed_max": self.comparison.speed_max,
-                "peak_force": self.comparison.peak_force, "text": self.comparison_text()},
+                "peak_force": self.comparison.peak_force,
+                "at_speed": None if self.comparison_at is None else to_dict(self.comparison_at),
+                "own_at_speed": None if self.approach_at is None else to_dict(self.approach_at),
+                "text": self.comparison_text()},
             "approach": {**to_dict(self.approach), "status": self.approach.status.value,
                          "scope": self.approach_scope(),
                          "method": "exact response of the linearised normal loop (point mass "
@@ -359,13 +380,18 @@ def envelope(
     if figure:
         imap = impact_map(g, lam_max, task=replace(run, settle=min(run.settle, 2.0)),
                           k_stable=ks.k_max)
-    comparison = None
+    comparison = comparison_at = approach_at = None
     if cs.integral != "always":  # the paper's integral as printed, the comparison case
 
-        comparison = envelope_approach(
-            replace(problem, controller=replace(cs, integral="always", integral_limit=None)), g, pb)
+        printed = replace(problem, controller=replace(cs, integral="always", integral_limit=None))
+        comparison = envelope_approach(printed, g, pb)
+        # its bounce and peaks at the speed the problem's set point moves (or the slowest scanned)
+        v_at = cs.approach_speed_limit or SPEED_RANGE[0]
+        comparison_at = approach_at_speed(g, pb, krange, v_at, task=approach_task(printed))
+        approach_at = approach_at_speed(g, pb, krange, v_at, task=approach_task(problem))
     return Envelope(g, lam_min, lam_max, krange, T, sensor, cs, kc, ks, approach, checks, imap,
-                    float(i_eq), tuple(notes), getattr(d, "envelope_requirement", None), comparison)
+                    float(i_eq), tuple(notes), getattr(d, "envelope_requirement", None), comparison,
+                    comparison_at, approach_at)
 
 
 

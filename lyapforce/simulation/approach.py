@@ -35,6 +35,8 @@ __all__ = [
     "ApproachRuns",
     "approach_runs",
     "ApproachLimit",
+    "ApproachAtSpeed",
+    "approach_at_speed",
     "approach_speed_max",
     "ApproachCheck",
     "confirm_approach",
@@ -565,6 +567,72 @@ def approach_speed_max(
     wb, wk, why = _first_failure(bad_res, bad_i, ng, max_force, radius)
     pk, vi = _worst_at(good_res, good_i, ng)
     return ApproachLimit(good, EnvelopeStatus.BOUNDED, (good, bad), wb, wk, why, pk, vi, **common)
+
+
+@dataclass(frozen=True)
+class ApproachAtSpeed:
+    """The approach runs at one set-point speed over :func:`approach_speed_max`'s 3 x 3 grid.
+
+    Attributes
+    ----------
+    speed : float
+        Set-point speed, m/s.
+    peak_force : float
+        Worst peak normal force after the impact over the grid, N (inf: a run diverged).
+    lost_contact : int
+        Runs of the grid that lose contact after the impact.
+    runs : int
+        Runs of the grid (9).
+    worst_beta, worst_stiffness : float
+        The (β, k) of the worst peak, kg and N/m.
+    """
+
+    speed: float
+    peak_force: float
+    lost_contact: int
+    runs: int
+    worst_beta: float
+    worst_stiffness: float
+
+
+def approach_at_speed(
+    gains: Gains,
+    bounds: PlantBounds,
+    stiffness: tuple[float, float],
+    speed: float,
+    *,
+    task: ApproachTask,
+) -> ApproachAtSpeed:
+    """Peak force and contact losses of the approach at one set-point speed (the grid of
+    :func:`approach_speed_max`): what a variant does at the speed a problem's set point moves.
+
+    Parameters
+    ----------
+    gains : Gains
+        Controller gains.
+    bounds : PlantBounds
+        λ_m, λ_M, kg.
+    stiffness : (float, float)
+        ``(k_min, k_max)``, N/m.
+    speed : float
+        Set-point speed, m/s.
+    task : ApproachTask
+        The loop and the task of the runs (its controller gives the integral variant).
+
+    Returns
+    -------
+    ApproachAtSpeed
+    """
+    lam_min, lam_max, _ = inertia_range(bounds)
+    BB, KK = (a.ravel() for a in np.meshgrid(_grid(lam_min, lam_max, 3),
+                                             _grid(float(stiffness[0]), float(stiffness[1]), 3),
+                                             indexing="ij"))
+    res = approach_runs(gains, BB, KK, np.full(BB.size, float(speed)),
+                        task=replace(task, controller=task.controller or ControllerSpec()))
+    pk = np.where(np.isfinite(res.peak_force), res.peak_force, np.inf)
+    j = int(np.argmax(pk))
+    return ApproachAtSpeed(float(speed), float(pk[j]), int(np.sum(res.lost_contact)), int(BB.size),
+                           float(BB[j]), float(KK[j]))
 
 
 def _block(res: ApproachRuns, i: int, ng: int) -> slice:
