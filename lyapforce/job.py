@@ -987,6 +987,31 @@ STAGES = ("bounds", "derivation", "design", "certificate", "simulations", "campa
 STAGE_LABEL_MAX = 44
 
 
+def _covering_the_ramp(problem: Problem, settings: JobSettings, notes: list[str]) -> JobSettings:
+    """Quick runs long enough for a set-point ramp to reach the task and the contact to settle.
+
+    With ``controller.approach_speed_limit`` the set point moves from the start (up to
+    ``simulation.start_offset`` off the surface) to ``task.position`` at that speed: a run
+    shorter than that never reaches its task (the quick job's 1 s runs of the default problem,
+    whose ramp takes 2 s, never touched the surface in the campaign). The runs are lengthened to
+    the ramp plus 1.5 s, at most the problem's own duration, and a note says so.
+    """
+    v = problem.controller.approach_speed_limit
+    sim = problem.simulation
+    if settings.duration is None or not v or problem.six_dof:
+        return settings
+    env = problem.environment
+    depth = abs(sum(n * (p - x) for n, p, x in zip(env.n, problem.task.position, env.x0, strict=True)))
+    ramp = (float(sim.start_offset) + depth) / float(v)
+    need = min(float(sim.duration), ramp + 1.5)
+    if need <= settings.duration:
+        return settings
+    notes.append(f"Quick mode: runs of {need:.3g} s instead of {settings.duration:g} s, so that the set "
+                 f"point's ramp at {v:g} m/s (controller.approach_speed_limit) reaches task.position "
+                 f"({ramp:.3g} s) and the contact settles.")
+    return dataclasses.replace(settings, duration=need)
+
+
 def run_job(
     problem: Problem,
     *,
@@ -1049,6 +1074,7 @@ def run_job(
                 "designed_seconds", f"must be (bounds, design) seconds, each >= 0; got {designed_seconds!r}."
             )
     notes: list[str] = []
+    settings = _covering_the_ramp(problem, settings, notes)
     timings: list[tuple[str, float]] = []
     with progress_bar(len(STAGES) + 2, "main job: bounds", show=show_progress) as bar:
         given_bounds = None if designed is None else designed.bounds

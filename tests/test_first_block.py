@@ -38,6 +38,8 @@ def test_first_block_of_the_default_problem_when_everything_passes(default_job):
     assert all(ln["mark"] == MARK_PASS for ln in fb["lines"] if ln["ok"])
     assert "set point moves at 0.02 m/s" in lines[3]
     assert "design.max_force not set" in lines[4]
+    own = default_job.envelope.approach_at  # the impact at the default's own set-point speed
+    assert f"{own.peak_force:.4g} N at the set point's 0.02 m/s" in lines[4]
     # the peak of the designed law's runs, not of the full-compensation comparison (9)+(11)
     paper = max(r.metrics.peak_force for r in default_job.runs if r.controller == "paper")
     full = max(r.metrics.peak_force for r in default_job.runs if r.controller == "full")
@@ -96,3 +98,13 @@ def test_the_report_keeps_the_printed_integral_as_the_comparison_case(default_jo
     rows = {r["label"]: r["value"] for g in summary_groups(default_job) for r in g["rows"]}
     assert rows["comparison case: the paper's integral as printed"].startswith(
         "with the integral as printed in (16) (always)")
+
+
+def test_quick_runs_cover_the_set_point_ramp(default_job):
+    """The quick job's 1 s runs ended before the default's 2 s ramp reached the table: the
+    campaign never touched it and the first block said "0 N in the campaign". Quick runs now
+    last the ramp plus 1.5 s, and a note says so."""
+    assert any(n.startswith("Quick mode: runs of 3.5 s instead of 1 s") for n in default_job.notes)
+    assert default_job.campaign_peak_force > default_job.problem.task.force
+    line = next(ln for ln in first_block_text(default_job) if "peak force" in ln)
+    assert " 0 N in the campaign" not in line

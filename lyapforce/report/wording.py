@@ -615,6 +615,9 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
     if peak_imp is not None:
         parts.append(f"{f(peak_imp, unit='N')} at impact (at the approach limit, "
                      f"{f(env.approach.speed_max, unit='m/s')})")
+        own = getattr(env, "approach_at", None)  # at the speed the problem's set point moves
+        if own is not None and p.controller.approach_speed_limit and own.speed != env.approach.speed_max:
+            parts.append(f"{f(own.peak_force, unit='N')} at the set point's {f(own.speed, unit='m/s')}")
     if peak_sim is not None:
         parts.append(f"{f(peak_sim, unit='N')} in the simulations of law (16)")
     if peak_camp is not None:
