@@ -976,3 +976,20 @@ def test_report_json_envelope_names_the_loop_of_the_other_digital_figures(envelo
     if doc["linearised"] is not None and doc["linearised"]["sample_period"]["digital_loop"] is not None:
         assert doc["linearised"]["sample_period"]["digital_loop"]["description"] == loop["description"]
     jsonschema.validate(json.loads(json.dumps(doc)), job_document_schema())
+
+
+def test_simulations_section_names_the_digital_loop_they_ran():
+    """Issue 24: the simulations are a digital figure too; their section names the loop in the
+    one sentence the sample-period and envelope figures use (HTML and PDF)."""
+    from lyapforce.analysis.digital_loop import DigitalLoop
+    from lyapforce.job import run_job
+
+    problem = load_problem(Path(__file__).resolve().parents[1] / "examples" / "ur5_sensor.toml")
+    job = run_job(problem, show_progress=False, quick=True)
+    sentence = DigitalLoop.from_problem(problem).describe()
+    assert job.beyond.digital_loop.describe() == sentence
+    text = _flat_html_text(render_html(job))
+    sims = text[text.index("7. Simulations"):text.index("8. ")]
+    assert f"Each run's {sentence}" in sims
+    pdf = " ".join(_pdf_text(render_pdf(job)).split())
+    assert "Each run's digital loop: ZOH at T = 1 ms (1000 Hz)" in pdf

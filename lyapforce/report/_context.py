@@ -519,6 +519,13 @@ def _simulations(job: JobResult) -> dict[str, Any]:
     }
 
 
+def _simulation_scope(job: JobResult) -> str:
+    """The runs' scope, and the digital loop they ran (the sentence every digital figure names)."""
+    text = (job.runs[0].scope if job.runs else SIMULATED).describe()
+    loop = None if job.beyond is None else job.beyond.digital_loop
+    return text if loop is None else f"{text} Each run's {loop.describe()}"
+
+
 def build_context(job: JobResult) -> dict[str, Any]:
     """Turn a job result into the report's view model: one entry per report section.
 
@@ -538,7 +545,7 @@ def build_context(job: JobResult) -> dict[str, Any]:
         "summary": summary_groups(job),
         "first_block": first_block(job),
         "scope": job.scope.describe(),
-        "simulation_scope": (job.runs[0].scope if job.runs else SIMULATED).describe(),
+        "simulation_scope": _simulation_scope(job),
         "sections": [{"id": i, "title": t} for i, t in SECTIONS],
         "name": job.problem.name,
         "description": job.problem.description,
