@@ -792,8 +792,8 @@ def test_html_envelope_section_has_the_numbers_scope_summary_and_figure(envelope
     for printed in _envelope_numbers(env):
         assert printed in section, f"{printed!r} missing from the envelope section"
     # Each number is labelled in words, not with its JSON key.
-    for label in ("largest stiffness, continuous loop", "largest stiffness, digital loop at T = 1 ms "
-                  "with a 100 Hz low-pass force filter", "largest approach speed without bounce"):
+    for label in ("largest stiffness, continuous loop", f"largest stiffness, {env.loop.describe()[:-1]}: ",
+                  "largest approach speed without bounce"):
         assert label in section
     for key in ("k_max_continuous", "k_max_sampled", "approach_speed_max"):
         assert key not in section, f"the JSON key {key!r} is shown to the reader"
@@ -959,3 +959,37 @@ def test_report_json_gains_the_rates_and_the_spectral_radius_the_terminal_prints
     assert {"spectral_radius", "digital_loop"} <= set(sp["properties"]["sample_period"]["properties"])
     doc = job_document(synthetic_job())
     assert "force_rate_max" in doc["margins"] and "decay_rate_samples" in doc["margins"]
+
+
+def test_report_json_envelope_names_the_loop_of_the_other_digital_figures(envelope_job):
+    """k_max_sampled and the approach speed in report.json carry the loop they are of, the same
+    one the sample-period figures carry (issue 24: every digital figure names the same loop)."""
+    import jsonschema
+
+    from lyapforce.export.report_json import job_document_schema
+
+    job, _ = envelope_job
+    doc = job_document(job)
+    loop = doc["envelope"]["digital_loop"]
+    assert loop == job.envelope.loop.document()
+    assert loop["description"].startswith("digital loop: ZOH at T = 1 ms")
+    if doc["linearised"] is not None and doc["linearised"]["sample_period"]["digital_loop"] is not None:
+        assert doc["linearised"]["sample_period"]["digital_loop"]["description"] == loop["description"]
+    jsonschema.validate(json.loads(json.dumps(doc)), job_document_schema())
+
+
+def test_simulations_section_names_the_digital_loop_they_ran():
+    """Issue 24: the simulations are a digital figure too; their section names the loop in the
+    one sentence the sample-period and envelope figures use (HTML and PDF)."""
+    from lyapforce.analysis.digital_loop import DigitalLoop
+    from lyapforce.job import run_job
+
+    problem = load_problem(Path(__file__).resolve().parents[1] / "examples" / "ur5_sensor.toml")
+    job = run_job(problem, show_progress=False, quick=True)
+    sentence = DigitalLoop.from_problem(problem).describe()
+    assert job.beyond.digital_loop.describe() == sentence
+    text = _flat_html_text(render_html(job))
+    sims = text[text.index("7. Simulations"):text.index("8. ")]
+    assert f"Each run's {sentence}" in sims
+    pdf = " ".join(_pdf_text(render_pdf(job)).split())
+    assert "Each run's digital loop: ZOH at T = 1 ms (1000 Hz)" in pdf

@@ -68,9 +68,11 @@ from lyapforce.analysis.stiffness import (
 from lyapforce.runtime.numfmt import fmt
 from lyapforce.simulation.approach import (
     SPEED_RANGE,
+    ApproachAtSpeed,
     ApproachCheck,
     ApproachLimit,
     ImpactMap,
+    approach_at_speed,
     approach_task,
     confirm_approach,
     envelope_approach,
@@ -128,6 +130,11 @@ class Envelope:
     comparison : ApproachLimit or None
         The same approach with the integral as printed in (16) (``always``), the comparison
         case, when the problem's controller uses another variant (None otherwise).
+    comparison_at : ApproachAtSpeed or None
+        The comparison case's peak force and contact losses at the problem's set-point speed
+        (``controller.approach_speed_limit``; the slowest speed scanned when none is set).
+    approach_at : ApproachAtSpeed or None
+        The same runs with the problem's own integral variant, beside the comparison.
     """
 
     gains: Gains
@@ -146,6 +153,8 @@ class Envelope:
     notes: tuple[str, ...] = field(default_factory=tuple)
     requirement: Any = None
     comparison: ApproachLimit | None = None
+    comparison_at: ApproachAtSpeed | None = None
+    approach_at: ApproachAtSpeed | None = None
 
     def summary(self, *, plain: bool = True) -> str:
         """One line: "stable on surfaces up to … N/m at T = … ms with a … Hz filter; …".
@@ -191,14 +200,23 @@ class Envelope:
         c = self.comparison
         if c is None:
             return None
+        at, own = self.comparison_at, self.approach_at
+        peaks = "" if at is None else (
+            f"; at {'the set point' if self.controller.approach_speed_limit else 'the slowest scanned'} "
+            f"speed {fmt(at.speed, 3, plain=plain)} m/s: peak force {fmt(at.peak_force, 4, plain=plain)} N, "
+            f"{at.lost_contact} of {at.runs} (β, k) runs lose contact"
+            + ("" if own is None else
+               f" ({self.controller.integral} integral: {fmt(own.peak_force, 4, plain=plain)} N, "
+               f"{own.lost_contact} of {own.runs})"))
         if c.speed_max is None:
             return (f"with the integral as printed in (16) (always): no bounce-free approach down "
                     f"to {SPEED_RANGE[0]:g} m/s ({c.failure})"
                     + ("" if c.peak_force is None else
-                       f"; peak force {fmt(c.peak_force, 4, plain=plain)} N"))
+                       f"; peak force {fmt(c.peak_force, 4, plain=plain)} N") + peaks)
         return (f"with the integral as printed in (16) (always): bounce-free on a scan of "
                 f"set-point speeds up to {fmt(c.speed_max, 3, plain=plain)} m/s"
-                + ("" if c.peak_force is None else f", peak force {fmt(c.peak_force, 4, plain=plain)} N"))
+                + ("" if c.peak_force is None else f", peak force {fmt(c.peak_force, 4, plain=plain)} N")
+                + peaks)
 
     def _impact_text(self, plain: bool = True) -> str:
         a = self.approach
@@ -262,7 +280,10 @@ class Envelope:
             "digital_loop": None if self.sample_period <= 0 else self.loop.document(),
             "comparison": None if self.comparison is None else {
                 "integral": "always", "approach_speed_max": self.comparison.speed_max,
-                "peak_force": self.comparison.peak_force, "text": self.comparison_text()},
+                "peak_force": self.comparison.peak_force,
+                "at_speed": None if self.comparison_at is None else to_dict(self.comparison_at),
+                "own_at_speed": None if self.approach_at is None else to_dict(self.approach_at),
+                "text": self.comparison_text()},
             "approach": {**to_dict(self.approach), "status": self.approach.status.value,
                          "scope": self.approach_scope(),
                          "method": "exact response of the linearised normal loop (point mass "
@@ -325,8 +346,9 @@ class EnvelopePlan:
     results, in the order of :attr:`parts`, go to :meth:`assemble`. The stiffness part is
     ``k_max_sampled`` and the impact map (which is drawn up to that limit), the approach part
     the approach-speed limit of the problem's integral variant and its nonlinear confirmation,
-    the comparison part the same limit for the paper's integral as printed (None when the
-    problem's variant is that one).
+    the comparison part the same limit for the paper's integral as printed with both
+    variants' runs at the problem's set-point speed (three Nones when the problem's variant is
+    the printed one).
 
     Attributes
     ----------
@@ -406,16 +428,22 @@ def envelope_plan(
         checks = confirm_approach(problem, g, approach) if confirm and T > 0 else ()
         return approach, tuple(checks)
 
-    def comparison_part() -> ApproachLimit | None:
+    def comparison_part() -> tuple[ApproachLimit | None, ApproachAtSpeed | None, ApproachAtSpeed | None]:
         if cs.integral == "always":
-            return None
+            return None, None, None
         # the paper's integral as printed, the comparison case
-        return envelope_approach(
-            replace(problem, controller=replace(cs, integral="always", integral_limit=None)), g, pb)
+        printed = replace(problem, controller=replace(cs, integral="always", integral_limit=None))
+        comparison = envelope_approach(printed, g, pb)
+        # its bounce and peaks at the speed the problem's set point moves (or the slowest scanned)
+        v_at = cs.approach_speed_limit or SPEED_RANGE[0]
+        comparison_at = approach_at_speed(g, pb, krange, v_at, task=approach_task(printed))
+        approach_at = approach_at_speed(g, pb, krange, v_at, task=approach_task(problem))
+        return comparison, comparison_at, approach_at
 
-    def finish(stiff: tuple, appr: tuple, comparison: ApproachLimit | None) -> Envelope:
+    def finish(stiff: tuple, appr: tuple, compared: tuple) -> Envelope:
         ks, imap = stiff
         approach, checks = appr
+        comparison, comparison_at, approach_at = compared
         notes = ["Scope: the linearised loop with frozen isotropic B = βI, β in [λ_m, λ_M], and "
                  "frozen k; not a certificate for the arm's inertia set."]
         if assumed:
@@ -450,7 +478,7 @@ def envelope_plan(
                          "(see checks).")
         return Envelope(g, lam_min, lam_max, krange, T, problem.sensor, cs, kc, ks, approach, checks,
                         imap, float(i_eq), tuple(notes), getattr(d, "envelope_requirement", None),
-                        comparison)
+                        comparison, comparison_at, approach_at)
 
     return EnvelopePlan(parts=(("stiffness", stiffness_part), ("approach", approach_part),
                                ("comparison", comparison_part)), _finish=finish)
