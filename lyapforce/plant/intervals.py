@@ -58,7 +58,8 @@ from lyapforce.errors import RobotModelError
 from lyapforce.plant.bounds import phi_unit
 
 __all__ = [
-    "Chain", "chain_from_pinocchio", "ChainEvaluator", "Kinematics", "DNum", "DMat", "jet", "QMat",
+    "Chain", "chain_from_pinocchio", "ChainEvaluator", "Kinematics", "ToolKinematics", "DNum", "DMat", "jet",
+    "QMat",
 ]
 
 Vec = list  # a list of three arb balls
@@ -123,7 +124,7 @@ def _zero() -> Vec:
 
 # --------------------------------------------------------------------------- first-order jets
 class DNum:
-    """A ball with its three partial derivatives (forward mode, ``∂/∂q_0..2``), all arb balls.
+    """A ball with its partial derivatives (forward mode, ``∂/∂q_0..n-1``), all arb balls.
 
     Evaluating the kinematics with jets over a joint box encloses the derivatives of every
     output over the box, which the proof uses for mean-value forms.
@@ -173,7 +174,7 @@ class DNum:
 
 
 class DMat:
-    """An arb ball matrix with its three partial derivatives (see :class:`DNum`)."""
+    """An arb ball matrix with its partial derivatives (see :class:`DNum`)."""
 
     __slots__ = ("v", "d")
 
@@ -240,19 +241,20 @@ class DMat:
 
 
 def jet(Q: list) -> list[DNum]:
-    """The joint box ``Q`` (three arb) as jets with unit partials.
+    """The joint box ``Q`` (n arb) as jets with unit partials.
 
     Parameters
     ----------
     Q : list of arb
-        The three joint intervals.
+        The n joint intervals.
 
     Returns
     -------
     list of DNum
-        Each joint with its value and the unit partials of the three joints.
+        Each joint with its value and the unit partials of the n joints.
     """
-    return [DNum(Q[i], [arb(1) if k == i else arb(0) for k in range(3)]) for i in range(3)]
+    n = len(Q)
+    return [DNum(Q[i], [arb(1) if k == i else arb(0) for k in range(n)]) for i in range(n)]
 
 
 def _entries_matrix(rows: list[list]):  # noqa: ANN202 - arb_mat or DMat
@@ -265,9 +267,10 @@ def _entries_matrix(rows: list[list]):  # noqa: ANN202 - arb_mat or DMat
         if not any(isinstance(x, DNum) for row in rows for x in row):
             raise
     v = arb_mat([[x.v if isinstance(x, DNum) else x for x in row] for row in rows])
+    nd = next(len(x.d) for row in rows for x in row if isinstance(x, DNum))
     d = [
         arb_mat([[x.d[k] if isinstance(x, DNum) else arb(0) for x in row] for row in rows])
-        for k in range(3)
+        for k in range(nd)
     ]
     return DMat(v, d)
 
@@ -275,12 +278,12 @@ def _entries_matrix(rows: list[list]):  # noqa: ANN202 - arb_mat or DMat
 # --------------------------------------------------------------------------- the chain
 @dataclass(frozen=True, eq=False)
 class Chain:
-    """The parameters of a 3-joint Pinocchio model that its kinematics and ``B_Q`` need.
+    """The parameters of an n-joint Pinocchio model that its kinematics and ``B_Q`` need.
 
     Attributes
     ----------
     parent : tuple of int
-        Parent joint index (0-2) of each joint, -1 for the base.
+        Parent joint index (0 to n-1) of each joint, -1 for the base.
     R_place, p_place : tuple of (3, 3) / (3,) ndarray
         Placement of each joint frame in its parent's frame (``model.jointPlacements``).
     axis : tuple of (3,) ndarray
@@ -290,25 +293,34 @@ class Chain:
     mass, lever, inertia : per joint
         Body mass (kg), centre of mass in the joint frame (m), rotational inertia about the
         centre of mass in the joint frame (kg m²), as in ``model.inertias``.
-    armature : (3,) ndarray
+    armature : (n,) ndarray
         Rotor inertia added to the diagonal of ``B_Q`` (kg m² or kg).
     frame_joint : int
-        Joint (0-2) carrying the operational frame.
+        Joint (0 to n-1) carrying the operational frame.
     p_frame : (3,) ndarray
         Origin of the operational frame in that joint's frame, m.
+    R_frame : (3, 3) ndarray, optional
+        Orientation of the operational frame in that joint's frame (None: not read; the
+        orientation, :meth:`ChainEvaluator.tool`, needs it).
     """
 
-    parent: tuple[int, int, int]
+    parent: tuple[int, ...]
     R_place: tuple[np.ndarray, ...]
     p_place: tuple[np.ndarray, ...]
     axis: tuple[np.ndarray, ...]
-    revolute: tuple[bool, bool, bool]
-    mass: tuple[float, float, float]
+    revolute: tuple[bool, ...]
+    mass: tuple[float, ...]
     lever: tuple[np.ndarray, ...]
     inertia: tuple[np.ndarray, ...]
     armature: np.ndarray
     frame_joint: int
     p_frame: np.ndarray
+    R_frame: np.ndarray | None = None
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return len(self.parent)
 
     def support(self, j: int) -> tuple[int, ...]:
         """Joints that move body ``j`` (its ancestors and itself), base first."""
@@ -320,12 +332,12 @@ class Chain:
 
 
 def chain_from_pinocchio(model, frame_id: int) -> Chain:  # noqa: ANN001 - pinocchio.Model
-    """Read a :class:`Chain` from a 3-joint Pinocchio model and its operational frame.
+    """Read a :class:`Chain` from an n-joint Pinocchio model and its operational frame.
 
     Parameters
     ----------
     model : pinocchio.Model
-        The reduced 3-joint model.
+        A model of n one-DOF joints (the reduced 3-joint model, or a 6-joint arm).
     frame_id : int
         Index of the operational frame in ``model.frames``.
 
@@ -340,7 +352,8 @@ def chain_from_pinocchio(model, frame_id: int) -> Chain:  # noqa: ANN001 - pinoc
         prismatic joint (its motion subspace is read from Pinocchio at q = 0).
     """
     parent, Rp, pp, axes, rev, mass, lever, inertia = [], [], [], [], [], [], [], []
-    for i in range(1, 4):
+    n = model.njoints - 1
+    for i in range(1, n + 1):
         jm = model.joints[i]
         jd = jm.createData()
         jm.calc(jd, np.zeros(jm.nq))
@@ -374,9 +387,10 @@ def chain_from_pinocchio(model, frame_id: int) -> Chain:  # noqa: ANN001 - pinoc
         mass=tuple(mass),  # type: ignore[arg-type]
         lever=tuple(lever),
         inertia=tuple(inertia),
-        armature=np.array(model.armature, dtype=float).reshape(3),
+        armature=np.array(model.armature, dtype=float).reshape(n),
         frame_joint=int(fr.parentJoint) - 1,
         p_frame=np.array(fr.placement.translation, dtype=float),
+        R_frame=np.array(fr.placement.rotation, dtype=float),
     )
 
 
@@ -414,6 +428,30 @@ class Kinematics:
     dM: tuple[arb_mat, arb_mat, arb_mat] | None = None
 
 
+@dataclass(frozen=True, eq=False)
+class ToolKinematics:
+    """Enclosures of the operational frame over a joint box (:meth:`ChainEvaluator.tool`).
+
+    Attributes
+    ----------
+    p : list of 3
+        Origin of the frame in the base frame, m.
+    R : (3, 3)
+        Its orientation in the base frame.
+    J : (6, n)
+        Geometric Jacobian, rows ``(v, ω)`` in base axes (m/rad, 1).
+    M : (n, n) or None
+        ``B_Q``.
+
+    Each is an arb ball (matrix), or a jet (:class:`DNum`, :class:`DMat`) when the joints were.
+    """
+
+    p: list
+    R: object
+    J: object
+    M: object = None
+
+
 class ChainEvaluator:
     """Evaluates a :class:`Chain` in ball arithmetic (constants converted once).
 
@@ -437,7 +475,9 @@ class ChainEvaluator:
         self.inertia = [_amat(I) for I in chain.inertia]
         self.mass = [arb(m) for m in chain.mass]
         self.p_frame = _avec(chain.p_frame)
-        self.support = [chain.support(j) for j in range(3)]
+        self.n = chain.n
+        self.support = [chain.support(j) for j in range(chain.n)]
+        self.R_frame = None if chain.R_frame is None else _amat(chain.R_frame)
         self.eye = arb_mat([[1, 0, 0], [0, 1, 0], [0, 0, 1]])
         # -- for the matrix-level path (:meth:`_evaluate_forms`): columns and exact masks
         self.p_place_col = [_acol(p) for p in chain.p_place]
@@ -445,7 +485,8 @@ class ChainEvaluator:
         self.lever_col = [_acol(v) for v in chain.lever]
         self.p_frame_col = _acol(chain.p_frame)
         self.armature_diag = _amat(np.diag(chain.armature))
-        self.matrix_level = bool(matrix_level) and all(chain.revolute) and all(
+        # the matrix-level path is written for 3 joints (QMat's three variables)
+        self.matrix_level = bool(matrix_level) and chain.n == 3 and all(chain.revolute) and all(
             np.array_equal(I, np.asarray(I).T) for I in chain.inertia
         )
 
@@ -453,10 +494,10 @@ class ChainEvaluator:
     def _frames(self, q: Vec) -> tuple[list[arb_mat], list[Vec], list[Vec]]:
         """World rotation, origin and axis of each joint frame."""
         c = self.c
-        Rw: list[arb_mat] = [None] * 3  # type: ignore[list-item]
-        ow: list[Vec] = [None] * 3  # type: ignore[list-item]
-        zw: list[Vec] = [None] * 3  # type: ignore[list-item]
-        for i in range(3):
+        Rw: list[arb_mat] = [None] * self.n  # type: ignore[list-item]
+        ow: list[Vec] = [None] * self.n  # type: ignore[list-item]
+        zw: list[Vec] = [None] * self.n  # type: ignore[list-item]
+        for i in range(self.n):
             par = c.parent[i]
             if par < 0:
                 Rpar, opar = self.eye, _zero()
@@ -491,13 +532,50 @@ class ChainEvaluator:
         return _cross(zw[k], v)
 
     def _point_jacobian(self, a: Vec, body: int, ow: list[Vec], zw: list[Vec]) -> list[Vec]:
-        return [self._dpoint(k, a, body, ow, zw) for k in range(3)]
+        return [self._dpoint(k, a, body, ow, zw) for k in range(self.n)]
 
     def fk(self, q: Vec) -> Vec:
         """Operational point only."""
         Rw, ow, _ = self._frames(q)
         f = self.c.frame_joint
         return _add(ow[f], _matvec(Rw[f], self.p_frame))
+
+    def tool(self, q: Vec, *, inertia: bool = True) -> ToolKinematics:
+        r"""Pose, geometric Jacobian and ``B_Q`` of the operational frame over the box ``q``.
+
+        The Jacobian's rows are ``(v, ω)`` in base axes (Pinocchio's LOCAL_WORLD_ALIGNED):
+        ``J_{v,k} = z_k × (p − o_k)``, ``J_{ω,k} = z_k`` for a revolute joint (``z_k``, 0 for a
+        prismatic one). With jets (:func:`jet`) for ``q`` every result is a jet, so that its
+        partials enclose ``∂/∂q_k`` of the same functions (``∂J/∂q_k``, ``∂B_Q/∂q_k``).
+
+        Parameters
+        ----------
+        q : list
+            The n joint values: arb balls (a box, or a point) or :class:`DNum` jets.
+        inertia : bool
+            Also ``B_Q`` (the body sum of :meth:`evaluate`).
+
+        Returns
+        -------
+        ToolKinematics
+
+        Raises
+        ------
+        RobotModelError
+            If the chain was read without the operational frame's orientation.
+        """
+        if self.R_frame is None:
+            raise RobotModelError("the chain has no operational frame orientation (Chain.R_frame).")
+        c = self.c
+        Rw, ow, zw = self._frames(q)
+        f = c.frame_joint
+        p = _add(ow[f], _matvec(Rw[f], self.p_frame))
+        R = Rw[f] * self.R_frame
+        Jv = self._point_jacobian(p, f, ow, zw)
+        Jw = [list(zw[k]) if (k in self.support[f] and c.revolute[k]) else _zero() for k in range(self.n)]
+        J = _entries_matrix([[col[i] for col in Jv] for i in range(3)] + [[col[i] for col in Jw] for i in range(3)])
+        M = self._inertia(Rw, ow, zw, False)[0] if inertia else None
+        return ToolKinematics(p=p, R=R, J=J, M=M)
 
     def evaluate(
         self, q: Vec, *, derivatives: bool = True, inertia: bool = True, reference: bool = False
@@ -515,6 +593,7 @@ class ChainEvaluator:
         ):
             return self._evaluate_forms(q)
         c = self.c
+        n = self.n
         Rw, ow, zw = self._frames(q)
         f = c.frame_joint
         p = _add(ow[f], _matvec(Rw[f], self.p_frame))
@@ -525,9 +604,9 @@ class ChainEvaluator:
         dJ = None
         if derivatives:
             dJ_list = []
-            for m in range(3):
+            for m in range(n):
                 cols = []
-                for k in range(3):
+                for k in range(n):
                     if k not in self.support[f]:
                         cols.append(_zero())
                         continue
@@ -543,13 +622,21 @@ class ChainEvaluator:
             dJ = tuple(dJ_list)
         if not inertia:
             return Kinematics(p=p, J=J, dJ=dJ)  # type: ignore[arg-type]
-        M = arb_mat(3, 3)
-        dM = [arb_mat(3, 3), arb_mat(3, 3), arb_mat(3, 3)]
-        for j in range(3):
+        M, dM = self._inertia(Rw, ow, zw, derivatives)
+        return Kinematics(p=p, J=J, dJ=dJ, M=M, dM=dM)  # type: ignore[arg-type]
+
+    def _inertia(self, Rw: list, ow: list, zw: list, derivatives: bool) -> tuple:
+        """``B_Q`` (and ``∂B_Q/∂q_k`` when ``derivatives``, else None) from the joint frames of
+        :meth:`_frames`, entry by entry (module docstring: the sum over the bodies)."""
+        c = self.c
+        n = self.n
+        M = arb_mat(n, n)
+        dM = [arb_mat(n, n) for _ in range(n)]
+        for j in range(n):
             cm = _add(ow[j], _matvec(Rw[j], self.lever[j]))
             Jv_cols = self._point_jacobian(cm, j, ow, zw)
             Jw_cols = [
-                list(zw[k]) if (k in self.support[j] and c.revolute[k]) else _zero() for k in range(3)
+                list(zw[k]) if (k in self.support[j] and c.revolute[k]) else _zero() for k in range(n)
             ]
             Jv, Jw = _cols(Jv_cols), _cols(Jw_cols)
             Iw = Rw[j] * self.inertia[j] * Rw[j].transpose()
@@ -558,12 +645,12 @@ class ChainEvaluator:
             M += (Jvt * Jv) * self.mass[j] + Jwt * IJw
             if not derivatives:
                 continue
-            for m in range(3):
+            for m in range(n):
                 if m not in self.support[j]:
                     continue
                 dcm = Jv_cols[m]
                 dJv_cols, dJw_cols = [], []
-                for k in range(3):
+                for k in range(n):
                     if k not in self.support[j]:
                         dJv_cols.append(_zero())
                         dJw_cols.append(_zero())
@@ -588,9 +675,9 @@ class ChainEvaluator:
                 t2 = dJw.transpose() * IJw
                 dM[m] += (t1 + t1.transpose()) * self.mass[j] + t2 + t2.transpose()
                 dM[m] += Jwt * dIw * Jw
-        for i in range(3):
+        for i in range(n):
             M[i, i] = M[i, i] + float(c.armature[i])
-        return Kinematics(p=p, J=J, dJ=dJ, M=M, dM=tuple(dM) if derivatives else None)  # type: ignore[arg-type]
+        return M, (tuple(dM) if derivatives else None)
 
     # -- the matrix-level path
     def _evaluate_forms(self, q: list[QMat]) -> Kinematics:
@@ -1006,8 +1093,10 @@ def _pd(A: list[list[arb]]) -> bool:
         return False
     if n >= 2 and not (A[0][0] * A[1][1] - A[0][1] * A[1][0]) > 0:
         return False
-    if n >= 3 and not arb_mat(A).det() > 0:
-        return False
+    # every leading minor from the third on (all n of them: three alone do not decide n > 3)
+    for k in range(3, n + 1):
+        if not arb_mat([row[:k] for row in A[:k]]).det() > 0:
+            return False
     return True
 
 
@@ -1101,13 +1190,7 @@ def _eig_bounds_mv(
     for G, st in zip(slopes, steps, strict=True):
         T = T + (Vt * G * V) * st
     T = _intersect(T, Vt * box * V)
-    E = Vt * V
-    eta = arb(0)
-    for i in range(3):
-        for j in range(3):
-            e = E[i, j] - (1 if i == j else 0)
-            eta += e * e
-    eta = arb(up(eta.sqrt()))
+    eta = _orth_defect(V)
     if not eta < 0.5:
         return lo0, hi0
     lo_t = arb(_gershgorin(T, 0, True))
@@ -1154,7 +1237,8 @@ def _sigma_min_lb_mv(
     ‖offdiag T‖_F`` (Weyl), and ``σ_min(J) ≥ σ_min(T) / (σ_max(U) σ_max(V))``.
     """
     base = _sigma_min_lb(box)
-    Cm = np.array([[float(centre[i, j].mid()) for j in range(3)] for i in range(3)])
+    n = box.nrows()
+    Cm = np.array([[float(centre[i, j].mid()) for j in range(n)] for i in range(n)])
     if not np.all(np.isfinite(Cm)):
         return base
     Uf, _sv, Vtf = np.linalg.svd(Cm)
@@ -1168,10 +1252,10 @@ def _sigma_min_lb_mv(
     eu, ev = _orth_defect(U), _orth_defect(V)
     if not (eu < 0.5 and ev < 0.5):
         return base
-    diag = min(down(abs(T[i, i]).lower()) if not T[i, i].contains(0) else 0.0 for i in range(3))
+    diag = min(down(abs(T[i, i]).lower()) if not T[i, i].contains(0) else 0.0 for i in range(n))
     off = arb(0)
-    for i in range(3):
-        for j in range(3):
+    for i in range(n):
+        for j in range(n):
             if i != j:
                 a = abs(T[i, j]).upper()
                 off += a * a
@@ -1248,13 +1332,14 @@ def _norm_ub(A: arb_mat) -> float:
 
 
 def _phi_frobenius(D: Sequence[arb_mat]) -> float:
-    """``φ ≤ ‖[vec D_1, vec D_2, vec D_3]‖₂`` (as ``‖·‖₂ ≤ ‖·‖_F``)."""
-    G = arb_mat(3, 3)
-    for i in range(3):
-        for j in range(i, 3):
+    """``φ ≤ ‖[vec D_1, …, vec D_m]‖₂`` (as ``‖·‖₂ ≤ ‖·‖_F``), for m ball matrices of size m."""
+    m = len(D)
+    G = arb_mat(m, m)
+    for i in range(m):
+        for j in range(i, m):
             s = arb(0)
-            for a in range(3):
-                for b in range(3):
+            for a in range(m):
+                for b in range(m):
                     s += D[i][a, b] * D[j][a, b]
             G[i, j] = s
             G[j, i] = s
@@ -1264,7 +1349,8 @@ def _phi_frobenius(D: Sequence[arb_mat]) -> float:
 
 def _phi_mid(D: Sequence[arb_mat]) -> float:
     """φ of the midpoint tensor in floating point (a guide, not a bound)."""
-    mid = np.array([[[float(D[i][a, b].mid()) for b in range(3)] for a in range(3)] for i in range(3)])
+    m = len(D)
+    mid = np.array([[[float(D[i][a, b].mid()) for b in range(m)] for a in range(m)] for i in range(m)])
     return float(phi_unit(mid)[0][0])
 
 

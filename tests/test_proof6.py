@@ -1,0 +1,122 @@
+"""Proven 6-DOF bounds (issue 21): the ball enclosures of :mod:`lyapforce.plant.proof6` and the search.
+
+Containment is checked exactly (``arb.contains`` of the float value, no tolerance): the float
+values of :class:`lyapforce.plant.operational.Arm6` differ from the exact ones by rounding
+(and, for ∂B/∂x, by its central difference in φ, below 1e-10 relative), far below the
+overestimation of any enclosure over a box.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from flint import arb
+
+from lyapforce.plant import proof6
+from lyapforce.plant.operational import left_jacobian_inv, rotation_vector, ur5_arm6
+from lyapforce.spec import OperationalCoordinates
+
+R0 = (np.pi, 0.0, 0.0)  # tool pointing down, as examples/ur5_6dof.toml
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return ur5_arm6().with_coordinates(OperationalCoordinates(reference_orientation=R0, length_scale=0.1))
+
+
+def _inside(ball, value: float) -> bool:
+    return bool(ball.contains(arb(float(value))))
+
+
+def _mat_inside(A, V: np.ndarray) -> bool:
+    n, m = V.shape
+    return all(_inside(A[i, j], V[i, j]) for i in range(n) for j in range(m))
+
+
+def _rad(A) -> float:  # noqa: ANN001
+    return max(float(A[i, j].rad()) for i in range(A.nrows()) for j in range(A.ncols()))
+
+
+def _near(ball, value: float, atol: float = 1e-13) -> bool:
+    """At a point (a thin ball) the float closed form itself carries rounding errors of ~1e-16:
+    compared with a stated tolerance, 1e-13 absolute, instead of exact containment."""
+    return abs(float(ball.mid()) - float(value)) <= float(ball.rad()) + atol
+
+
+def test_series_of_the_left_jacobian_inverse_and_the_log_match_the_closed_forms():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        phi = rng.normal(size=3)
+        phi *= rng.uniform(0.0, 1.4) / np.linalg.norm(phi)
+        E = proof6.left_jacobian_inv_enclosure([arb(float(v)) for v in phi])
+        Jli = left_jacobian_inv(phi)
+        assert all(_near(E[i, j], Jli[i, j]) for i in range(3) for j in range(3))
+        assert _rad(E) < 1e-12
+        from lyapforce.plant.operational import _pin
+
+        R = np.array(_pin().exp3(phi))
+        from flint import arb_mat
+
+        out = proof6.rotation_log(arb_mat(R.tolist()))
+        assert out is not None
+        got, _cos = out
+        assert all(_near(got[i], rotation_vector(R)[i]) for i in range(3))
+
+
+def test_log_refuses_a_rotation_whose_angle_is_not_proved_below_the_limit():
+    from flint import arb_mat
+
+    from lyapforce.plant.operational import _pin
+
+    R = np.array(_pin().exp3(np.array([0.0, 1.6, 0.0])))  # θ = 1.6 rad: cos θ < 0
+    assert proof6.rotation_log(arb_mat(R.tolist())) is None
+
+
+@pytest.mark.parametrize("half", [0.004, 0.01], ids=["half-4mrad", "half-10mrad"])
+def test_enclosures_hold_the_arm6_values_at_random_points_of_random_boxes(arm, half):
+    rng = np.random.default_rng(7)
+    pe = proof6.PoseEvaluator(arm)
+    sols = arm.ik_solutions(np.array([0.4, 0.0, 0.15, 0.0, 0.0, 0.0]))
+    checked = 0
+    for b in range(5):
+        q0 = sols[list(sols)[b % len(sols)]] + rng.uniform(-0.02, 0.02, 6)
+        w = half * rng.uniform(0.5, 1.0, 6)
+        lo, hi = q0 - w, q0 + w
+        e = pe.enclose(lo, hi)
+        assert e is not None
+        for _ in range(10):
+            q = lo + (hi - lo) * rng.random(6)
+            st = arm.operational(q)
+            dB = arm.dB_dx(q)
+            phi = st.x[3:] / arm.L
+            assert all(_inside(e.x[i], st.x[i]) for i in range(6))
+            assert all(_inside(e.phi[i], phi[i]) for i in range(3))
+            assert _mat_inside(e.T_inv, np.linalg.inv(st.T))
+            assert _mat_inside(e.Jx, st.Jx)
+            assert _mat_inside(e.B, st.B)
+            for i in range(6):
+                assert _mat_inside(e.D[i], dB[i])
+            checked += 1
+    assert checked >= 50
+
+
+def test_enclosures_shrink_with_the_box(arm):
+    pe = proof6.PoseEvaluator(arm)
+    q0 = arm.ik(np.array([0.4, 0.0, 0.15, 0.0, 0.0, 0.0]), branch="left_up_noflip")
+    widths = []
+    for half in (0.008, 0.004, 0.002, 0.001):
+        e = pe.enclose(q0 - half, q0 + half)
+        assert e is not None
+        widths.append((_rad(e.Jx), _rad(e.B), max(_rad(d) for d in e.D), max(float(v.rad()) for v in e.x)))
+    W = np.array(widths)
+    assert np.all(np.diff(W, axis=0) < 0), W
+    # first order in the box size for x and J_x: halving the box at least about halves them
+    assert np.all(W[-1, [0, 3]] < 0.6 * W[-2, [0, 3]]), W
+
+
+def test_a_box_across_a_singularity_gives_no_enclosure(arm):
+    pe = proof6.PoseEvaluator(arm)
+    q0 = arm.ik(np.array([0.4, 0.0, 0.15, 0.0, 0.0, 0.0]), branch="left_up_noflip").copy()
+    q0[4] = 0.0  # wrist singularity of the UR5: joint 5 at 0 (axes 4 and 6 parallel)
+    assert arm.sigma_min(q0) < 1e-9
+    assert pe.enclose(q0 - 0.001, q0 + 0.001) is None
