@@ -27,10 +27,16 @@ every quantity is a ball enclosing its value over the box, with balls enclosing 
   so the tail after ``N`` terms is at most ``π^{-2} s^{N+1}/(1 − s)``, ``s = θ²/(4π²)``).
   A series with positive coefficients is increasing on ``t ≥ 0``: its range over
   ``[a, b]`` is enclosed by the partial sums at ``a`` and ``b`` plus the tail at ``b``.
-* ``J_x = T⁻¹ J`` with its partials (the jets), then ``B``, ``D_i = ∂B/∂x_i``
-  (:func:`lyapforce.plant.proof._operational`, interval inverse of ``J_x`` over the box);
-  mean-value forms about the box centre for ``x``, ``J_x`` (slopes ``∂J_x/∂q_k``) and ``B``
-  (slopes ``∂B/∂q_k = Σ_i D_i ∂x_i/∂q_k``), met with the direct enclosures.
+* ``J_x = T⁻¹ J`` with its partials (the jets), ``B_Q`` with ``∂B_Q/∂q_k``, the inverse
+  ``J_x⁻¹`` preconditioned (:func:`inverse_enclosure`), ``B = J_x^{-T} B_Q J_x^{-1}`` and its
+  partials along q, ``∂B/∂q_k = J_x^{-T} ∂B_Q/∂q_k J_x^{-1} − K_k − K_kᵀ``,
+  ``K_k = B ∂J_x/∂q_k J_x^{-1}`` — the formula of :func:`lyapforce.plant.proof._operational`
+  along ``q_k`` instead of ``x_i`` — and ``∂B/∂x_i = Σ_k ∂B/∂q_k (J_x^{-1})_{ki}`` (chain rule).
+  ``x``, ``J_x``, ``B_Q``, ``J_x⁻¹`` (slopes ``−J_x⁻¹ ∂J_x/∂q_k J_x⁻¹``) and ``B`` are met with
+  their mean-value forms about the box centre (the value there, thin, plus slopes over the
+  box times ``dq``), so that the slopes' overestimation enters at second order only;
+  measured on a UR5 box of half-width 2.5 mrad this narrows ``J_x⁻¹`` and ``B`` by factors
+  of about 20 and 60 over the plain ball evaluation.
 
 Every operation is python-flint's ``arb`` (outward rounding), so each enclosure holds the
 exact value for every configuration in the box; the tests check the floating-point values
@@ -60,7 +66,6 @@ from lyapforce.plant.intervals import (
     up,
 )
 from lyapforce.plant.operational import Arm6
-from lyapforce.plant.proof import _operational
 
 __all__ = ["PoseEnclosure", "PoseEvaluator", "enclose_pose", "inverse_enclosure", "rotation_log",
            "left_jacobian_inv_enclosure"]
@@ -316,16 +321,16 @@ class PoseEvaluator:
         return x, phi, cos_t, Li, Jx, tk.M
 
     def point(self, q: np.ndarray):  # noqa: ANN201
-        """``(x, J_x, B)`` at the float configuration ``q`` (thin balls), or None."""
+        """``(x, J_x, B, B_Q, J_x⁻¹)`` at the float configuration ``q`` (thin balls), or None."""
         out = self._x_and_jx([arb(float(v)) for v in q])
         if out is None:
             return None
         x, _phi, _c, _Li, Jx, M = out
         try:
-            Ji = Jx.inv()
+            Ji = inverse_enclosure(Jx)
         except ZeroDivisionError:
             return None
-        return x, Jx, Ji.transpose() * M * Ji
+        return x, Jx, Ji.transpose() * M * Ji, M, Ji
 
     def enclose(self, lo: np.ndarray, hi: np.ndarray) -> PoseEnclosure | None:
         """Enclosures over the joint box ``[lo, hi]`` (rad); None if ``cos θ`` is not proved
@@ -338,34 +343,42 @@ class PoseEvaluator:
         if out is None or centre is None:
             return None
         x, phi, cos_t, Li, Jx, M = out
-        x_c, Jx_c, B_c = centre
+        x_c, Jx_c, B_c, M_c, Ji_c = centre
         steps = [Q[k] - float(qc[k]) for k in range(n)]
-        J_mvc = Jx_c
-        for k in range(n):
-            J_mvc = J_mvc + Jx.d[k] * steps[k]
-        Jx_box = _intersect(Jx.v, J_mvc)
+        dJx, dM = list(Jx.d), list(M.d)
+        # Mean-value forms about the centre, met with the direct enclosures: value at the
+        # centre (thin) plus slopes over the box times dq, so that the slopes' own
+        # overestimation enters at second order only.
+        Jx_box = _intersect(Jx.v, _mean_value(Jx_c, dJx, steps))
+        M_box = _intersect(M.v, _mean_value(M_c, dM, steps))
         try:
             Ji = inverse_enclosure(Jx_box)
-            _Ji, B, D = _operational(Jx_box, M.v, Jx.d, M.d, Jinv=Ji)
         except ZeroDivisionError:
             return None
-        # mean-value forms about the centre, met with the direct enclosures
+        Jit = Ji.transpose()
+        B = Jit * M_box * Ji
+        for _ in range(2):  # each pass narrows the slopes, then the values
+            Ji = _intersect(Ji, _mean_value(Ji_c, [-(Ji * d * Ji) for d in dJx], steps))
+            Jit = Ji.transpose()
+            Bq = []
+            for k in range(n):
+                K = B * dJx[k] * Ji
+                Bq.append(Jit * dM[k] * Ji - K - K.transpose())
+            B = _intersect(B, _mean_value(B_c, Bq, steps))
+        # ∂B/∂x_i = Σ_k ∂B/∂q_k ∂q_k/∂x_i (the chain rule; (∂q/∂x) = J_x⁻¹)
+        D = []
+        for i in range(6):
+            d = Bq[0] * Ji[0, i]
+            for k in range(1, n):
+                d = d + Bq[k] * Ji[k, i]
+            D.append(d)
         xs = []
         for i in range(6):
             mv = x_c[i]
             for k in range(n):
-                mv = mv + Jx.v[i, k] * steps[k]
+                mv = mv + Jx_box[i, k] * steps[k]
             xv = x[i].v
             xs.append(mv.intersection(xv) if mv.overlaps(xv) else xv)
-        G = []
-        for k in range(n):
-            g = D[0] * Jx.v[0, k]
-            for i in range(1, 6):
-                g = g + D[i] * Jx.v[i, k]
-            G.append(g)
-        B_mvc = B_c
-        for k in range(n):
-            B_mvc = B_mvc + G[k] * steps[k]
         Tinv = arb_mat(6, 6)
         for i in range(3):
             Tinv[i, i] = 1
@@ -373,10 +386,17 @@ class PoseEvaluator:
                 Tinv[3 + i, 3 + j] = Li.v[i, j]
         return PoseEnclosure(
             x=xs, phi=[v.v for v in phi], cos_theta=cos_t, T_inv=Tinv,
-            Jx=Jx_box, dJx=tuple(Jx.d), M=M.v, dM=tuple(M.d),
-            B=_intersect(B, B_mvc), D=tuple(D),
-            B_mv=(B_c, G, steps), J_mv=(Jx_c, list(Jx.d), steps),
+            Jx=Jx_box, dJx=tuple(dJx), M=M_box, dM=tuple(dM), B=B, D=tuple(D),
+            B_mv=(B_c, Bq, steps), J_mv=(Jx_c, dJx, steps),
         )
+
+
+def _mean_value(centre: arb_mat, slopes: list, steps: list) -> arb_mat:
+    """``centre + Σ_k slopes_k steps_k``."""
+    out = centre
+    for g, st in zip(slopes, steps, strict=True):
+        out = out + g * st
+    return out
 
 
 def enclose_pose(arm: Arm6, lo: np.ndarray, hi: np.ndarray) -> PoseEnclosure | None:
