@@ -171,6 +171,60 @@ def _branch_row(robot, ws) -> Row:  # noqa: ANN001
     )
 
 
+#: The 6-DOF row's pose box (issue 21): a 5 cm cube × ±0.05 rad round the centre of
+#: examples/ur5_6dof.toml's box, R₀ = (π, 0, 0) (tool pointing down), L = 0.1 m.
+POSE_CENTRE = (0.4, 0.0, 0.15)
+POSE_HALF_M = 0.025
+POSE_HALF_RAD = 0.05
+POSE_E_MAX = 0.025
+#: The 6-DOF proof's budget and gap target (issue 21), s and relative.
+POSE_TIME_LIMIT_S = 300.0
+POSE_TOL = 0.10
+POSE_BRANCH = "left_up_noflip"
+
+
+def _pose_box(branch: str):  # noqa: ANN202
+    from lyapforce.spec import OperationalCoordinates, PoseBox, Workspace
+
+    c = np.array(POSE_CENTRE)
+    ws = Workspace(lower=tuple(c - POSE_HALF_M), upper=tuple(c + POSE_HALF_M), e_max=POSE_E_MAX, branch=branch)
+    coords = OperationalCoordinates(reference_orientation=(np.pi, 0.0, 0.0), length_scale=0.1)
+    return PoseBox(ws, (-POSE_HALF_RAD,) * 3, (POSE_HALF_RAD,) * 3, coords)
+
+
+def _row6(branch: str) -> Row:
+    """``proven_pose_bounds`` on the 6-DOF pose box: wall time, gaps, boxes (or where it stopped)."""
+    from lyapforce.plant.operational import ur5_arm6
+    from lyapforce.plant.proof6 import proven_pose_bounds
+
+    box = _pose_box(branch)
+    arm = ur5_arm6().with_coordinates(box.coordinates)
+    load0 = _load()
+    t0, c0 = time.perf_counter(), _cpu()
+    try:
+        p = proven_pose_bounds(arm, box, tol=POSE_TOL, time_limit=POSE_TIME_LIMIT_S)
+        status, why = "within tol", ""
+    except ProofBudgetError as exc:
+        p, status, why = exc.partial, "budget ran out", str(exc).split(";")[0]
+    except proof.ProofError as exc:
+        p, status, why = None, type(exc).__name__, str(exc)
+    t, cpu = time.perf_counter() - t0, _cpu() - c0
+    label = f"proof 6-DOF UR5 5 cm cube x ±0.05 rad, {branch}"
+    target = f"<= {POSE_TIME_LIMIT_S:g} s, gaps <= {100 * POSE_TOL:g} %"
+    load = f"load {load0:.1f} -> {_load():.1f}"
+    if p is None:
+        return Row(label, t, "s", target, False, note=f"{status}: {why[:300]}; CPU {cpu:.1f} s; {load}")
+    lam_min = (f"lambda_min {100 * p.gap_lambda_min:.3g} %" if p.lambda_min_bounded
+               else "lambda_min not yet bounded away from 0")
+    met = status == "within tol" and t <= POSE_TIME_LIMIT_S and p.within_tol
+    return Row(
+        label, t, "s", target, met,
+        note=(f"{status}; CPU {cpu:.1f} s; {load}; {p.boxes} boxes, {p.face_pieces} face pieces; gaps "
+              f"lambda_max {100 * p.gap_lambda_max:.3g} %, phi {100 * p.gap_phi:.3g} %, {lam_min}, sigma "
+              f"{100 * p.gap_sigma_min_J:.3g} %; proven lambda_max {p.lambda_max:.4g} kg, phi {p.phi:.4g} kg"),
+    )
+
+
 def rows() -> list[Row]:
     robot = ur5()
     ws = default_problem().workspace
@@ -179,4 +233,5 @@ def rows() -> list[Row]:
     out += [_row(robot, _scaled(ws, s), f"proof UR5 box x{s:g}") for s in SCALES]
     out.append(_row(robot, ws, "proof UR5 default box", DEFAULT_TIME_LIMIT, quiet_target=True))
     out.append(_branch_row(robot, ws))
+    out += [_row6(POSE_BRANCH), _row6(proof.WORST)]
     return out

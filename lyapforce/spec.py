@@ -859,7 +859,9 @@ class Workspace:
         120 s); the certificate then holds for the arm over the box, and the error ball
         ‖x − x∞‖ ≤ e_max around the task's equilibrium is checked to lie inside it.
         A proof that cannot close within its budget is an error, never a sampled fallback.
-        A 6-DOF problem takes ``"sampled"`` only (proven 6-DOF bounds are not offered yet).
+        A 6-DOF problem takes ``"sampled"`` only: proven 6-DOF bounds are offered by ``lyapforce
+        bounds --dof 6 --proof`` (:func:`lyapforce.plant.proof6.proven_pose_bounds`), whose proof
+        does not close within a job's budget on a task-sized pose box.
     reference_orientation : (3,) float, optional
         6-DOF arms only (``[robot] dof = 6``): R₀, the nominal tool orientation in the base
         frame as a rotation vector, rad (tool pointing down: [3.141592653589793, 0, 0]). Any
@@ -1510,8 +1512,11 @@ class Problem:
         if ws.method != "sampled":
             raise SpecError(
                 "workspace.method",
-                f"{ws.method!r} bounds are not offered for a 6-DOF problem yet; use method = \"sampled\" "
-                "(a sampled estimate of λ_m, λ_M, Φ of the 6×6 B over the pose box).",
+                f"{ws.method!r} bounds are not offered for a 6-DOF problem yet: the 6-DOF proof "
+                "(`lyapforce bounds --dof 6 --proof`) does not close within a job's budget on a pose box "
+                "the size of a task's; use method = \"sampled\" here (a sampled estimate of λ_m, λ_M, Φ "
+                "of the 6×6 B over the pose box) and `lyapforce bounds --dof 6 --proof` for proven "
+                "(possibly partial) bounds.",
             )
         ws = replace(
             ws,

@@ -120,3 +120,107 @@ def test_a_box_across_a_singularity_gives_no_enclosure(arm):
     q0[4] = 0.0  # wrist singularity of the UR5: joint 5 at 0 (axes 4 and 6 parallel)
     assert arm.sigma_min(q0) < 1e-9
     assert pe.enclose(q0 - 0.001, q0 + 0.001) is None
+
+
+# --------------------------------------------------------------------------- the search and the CLI
+import json  # noqa: E402
+
+from typer.testing import CliRunner  # noqa: E402
+
+from lyapforce.cli import app  # noqa: E402
+from lyapforce.cli.bounds import EXIT_PROOF_INCOMPLETE  # noqa: E402
+from lyapforce.plant.bounds import phi_unit  # noqa: E402
+
+runner = CliRunner()
+BRANCH = "left_up_noflip"
+#: A 1 cm UR5 cube round p = (0.4, 0, 0.15) × ±5 mrad around the tool pointing down.
+POSE = ["--robot", "ur5", "--dof", "6", "--workspace", "0.395:0.405,-0.005:0.005,0.145:0.155",
+        "--reference-orientation", "3.141592653589793,0,0", "--orientation-box=-0.005:0.005,-0.005:0.005,-0.005:0.005",
+        "--length-scale", "0.1", "--e-max", "0.005", "--branch", BRANCH]
+
+
+def _bounds(*extra: str) -> tuple[int, str, str]:
+    r = runner.invoke(app, ["bounds", *POSE, *extra])
+    return r.exit_code, r.stdout, r.stderr
+
+
+@pytest.fixture(scope="module")
+def proved6() -> tuple[dict, dict]:
+    code, out, err = _bounds("--json")
+    assert code == 0, err
+    sampled = json.loads(out)
+    code, out, err = _bounds("--proof", "--time-limit", "20", "--json")
+    # within 20 s the gap target is not met on this box: exit 3 with the valid bounds so far
+    assert code in (0, EXIT_PROOF_INCOMPLETE), err
+    return sampled, json.loads(out)
+
+
+def test_proven_6dof_bounds_enclose_the_sampled_ones(proved6):
+    s, p = proved6
+    assert p["kind"] == "proven" and p["branch"] == BRANCH and p["search_coordinates"] == "joint"
+    assert p["complete"] in (True, False) and ("error" in p) == (not p["complete"])
+    if p["lambda_min"] is not None:  # a partial λ_m that is not > 0 is reported as null
+        assert p["lambda_min"] <= s["lambda_min"]
+    assert p["lambda_max"] >= s["lambda_max"]
+    assert p["phi"] >= s["phi"]
+    assert 0 < p["sigma_min_J"] <= s["sigma_min_J"]
+    # the sampled 6-DOF keys, with the same meaning of ``coordinates``
+    for key in ("lambda_min", "lambda_max", "phi", "sigma_min_J", "branches", "coordinates", "workspace", "notes"):
+        assert key in p
+    assert p["coordinates"] == s["coordinates"]
+    assert p["face_pieces"] > 0 and p["boxes"] > 0
+    assert any("twelve faces" in n for n in p["notes"])
+
+
+def test_proven_6dof_bounds_hold_at_an_independent_dense_sample(arm, proved6):
+    """Poses drawn uniformly in the box, solved by Newton from the branch's centre solution
+    (independent of the search), evaluated with the float model."""
+    _s, p = proved6
+    rng = np.random.default_rng(11)
+    lo = np.array([0.395, -0.005, 0.145, -0.0005, -0.0005, -0.0005])
+    hi = np.array([0.405, 0.005, 0.155, 0.0005, 0.0005, 0.0005])
+    q_c = arm.ik(0.5 * (lo + hi), branch=BRANCH)
+    e_max = 0.005
+    for _ in range(40):
+        x = lo + (hi - lo) * rng.random(6)
+        q = arm.ik(x, branch=BRANCH, q_guess=q_c)
+        st = arm.operational(q)
+        w = np.linalg.eigvalsh(st.B)
+        if p["lambda_min"] is not None:
+            assert p["lambda_min"] <= w[0]
+        assert w[-1] <= p["lambda_max"]
+        assert p["sigma_min_J"] <= st.sigma_min
+        assert e_max * phi_unit(arm.dB_dx(q))[0][0] <= p["phi"]
+
+
+@pytest.mark.parametrize(("extra", "flag"), [
+    (["--orientation-box=-1.2:1.2,-1.2:1.2,-0.01:0.01"], "--orientation-box"),
+    (["--time-limit", "0"], "--time-limit"),
+    (["--tol", "1.5"], "--tol"),
+    (["--max-boxes", "0"], "--max-boxes"),
+], ids=["phi-beyond-proof-limit", "time-zero", "tol-above-one", "boxes-zero"])
+def test_cli_proof6_bad_input_names_the_flag_and_exits_2(extra, flag):
+    args = [a for a in POSE if not a.startswith("--orientation-box")] if extra[0].startswith("--orientation-box") else POSE
+    r = runner.invoke(app, ["bounds", *args, "--proof", *extra])
+    assert r.exit_code == 2, r.output
+    assert f"{flag}:" in r.stderr, r.stderr
+    assert "Traceback" not in r.output and "COS_THETA_MIN" not in r.stderr
+
+
+def test_cli_proof6_a_singular_pose_box_is_refused_with_the_point(arm):
+    """A pose box round a near-singular wrist of the UR5 (joint 5 at 1 mrad: axes 4 and 6 nearly
+    parallel), R₀ its own orientation, on the branch of that configuration: exit 2 naming the
+    pose and the configuration (the sampled estimate that guides the proof refuses it)."""
+    from lyapforce.plant.operational import _pin
+
+    q = arm.ik(np.array([0.4, 0.0, 0.15, 0.0, 0.0, 0.0]), branch=BRANCH).copy()
+    q[4] = 0.001
+    p, R = arm.pose(q)
+    r0 = np.array(_pin().log3(R))
+    ws = ",".join(f"{v - 0.002}:{v + 0.002}" for v in p)
+    r = runner.invoke(app, ["bounds", "--robot", "ur5", "--dof", "6", "--workspace", ws,
+                            "--reference-orientation", ",".join(f"{v}" for v in r0),
+                            "--orientation-box=-0.002:0.002,-0.002:0.002,-0.002:0.002", "--e-max", "0.001",
+                            "--branch", arm.branch_of(q), "--proof", "--time-limit", "30"])
+    assert r.exit_code == 2, r.output
+    assert "singularity" in r.stderr and "p = (" in r.stderr and "q = (" in r.stderr, r.stderr

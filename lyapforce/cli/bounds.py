@@ -231,7 +231,7 @@ def bounds_command(
     ws, dws = _workspace(box, prob, spec, default, quiet=quiet or as_json)
     six = _six_dof_flags(box, dws, arm.dof, spec)
     if six is not None:
-        _bounds6(spec, arm.dof, ws, six, search, proof, as_json, quiet)
+        _bounds6(spec, arm.dof, ws, six, search, (proof, budget), as_json, quiet)
         return
     model = load_robot(spec)
     if proof:
@@ -384,18 +384,18 @@ def parse_intervals(option: str, text: str) -> tuple[tuple[float, float, float],
 
 
 def _bounds6(
-    spec: RobotSpec, dof: int | None, ws: Workspace, six: dict, search: SearchFlags, proof: bool,
-    as_json: bool, quiet: bool,
+    spec: RobotSpec, dof: int | None, ws: Workspace, six: dict, search: SearchFlags,
+    proving: tuple[bool, dict[str, float]], as_json: bool, quiet: bool,
 ) -> None:
-    """``bounds --dof 6``: the 6×6 B over a pose box (:func:`lyapforce.plant.bounds.compute_pose_bounds`)."""
+    """``bounds --dof 6``: the 6×6 B over a pose box (:func:`lyapforce.plant.bounds.compute_pose_bounds`,
+    or with ``--proof`` :func:`lyapforce.plant.proof6.proven_pose_bounds`)."""
     import dataclasses
 
     from lyapforce.plant.bounds import compute_pose_bounds
     from lyapforce.plant.operational import load_arm6
     from lyapforce.spec import OperationalCoordinates, PoseBox
 
-    if proof:
-        fail("--proof: proven 6-DOF bounds are not available yet; drop --proof for the sampled estimate.")
+    proof, budget = proving
     try:
         spec6 = dataclasses.replace(spec, dof=6)
     except SpecError as exc:
@@ -420,6 +420,9 @@ def _bounds6(
         fail(f"{flags.get(exc.field, exc.field)}: {exc.message}")
         return
     arm = load_arm6(spec6, coords)
+    if proof:
+        _prove6(arm, box, budget, as_json, quiet)
+        return
     result = compute_pose_bounds(
         arm, box, samples=search.samples, seed=search.seed, refine=not search.no_refine,
         safety_factor=search.safety_factor,
@@ -476,6 +479,50 @@ def _prove(
         raise
     except SingularWorkspaceError as exc:
         fail(f"{exc}{_box_hint(spec, workspace)}")
+        return
+    except ProofBudgetError as exc:
+        # Valid proven bounds, looser than asked: reported as such, never as a full proof.
+        if as_json and exc.partial is not None:
+            doc = exc.partial.document()
+            doc.update(complete=False, error=str(exc))
+            emit_json(doc)
+        from lyapforce.plant.proof import BUDGET_HINT
+
+        text = str(exc).replace(BUDGET_HINT, "raise --time-limit or --max-boxes, loosen --tol, or shrink the box")
+        fail(text, EXIT_PROOF_INCOMPLETE)
+        return
+    if as_json:
+        doc = result.document()
+        doc["complete"] = True
+        emit_json(doc)
+    else:
+        typer.echo(result.summary())
+
+
+def _prove6(arm: Any, box: Any, budget: dict[str, float], as_json: bool, quiet: bool) -> None:
+    """``bounds --dof 6 --proof``: proven 6×6 bounds over the pose box, or the best proven so far."""
+    from lyapforce.plant.proof import DEFAULT_MAX_BOXES, DEFAULT_TIME_LIMIT, check_budget
+    from lyapforce.plant.proof6 import proven_pose_bounds
+
+    try:  # before any work (and before the line announcing it)
+        check_budget(**budget)  # type: ignore[arg-type]
+    except SpecError as exc:
+        fail(f"--{exc.field.replace('_', '-')}: {exc.message}")
+    if not (quiet or as_json):
+        typer.echo(
+            f"proving 6-DOF bounds for {arm.name} over the pose box (budget "
+            f"{budget.get('time_limit', DEFAULT_TIME_LIMIT):g} s, {budget.get('max_boxes', DEFAULT_MAX_BOXES):d} boxes)...",
+            err=True,
+        )
+    flags = {"workspace.orientation_box": "--orientation-box", "workspace": "--workspace",
+             "tol": "--tol", "time_limit": "--time-limit", "max_boxes": "--max-boxes"}
+    try:
+        result = proven_pose_bounds(arm, box, **budget)  # type: ignore[arg-type]
+    except SpecError as exc:
+        fail(f"{flags.get(exc.field, exc.field)}: {exc.message}")
+        return
+    except SingularWorkspaceError as exc:
+        fail(str(exc))
         return
     except ProofBudgetError as exc:
         # Valid proven bounds, looser than asked: reported as such, never as a full proof.

@@ -901,7 +901,7 @@ def compute_pose_bounds(
             f"{list(box.orientation_upper)} rad")
     result = _search(arm, ws, lo, hi, samples, seed, refine, sf, show_progress, text)
     proven_hint = '; or prove the bounds: workspace.method = "proven" (`lyapforce bounds --proof`)'
-    kept = tuple(n.replace(proven_hint, " (proven 6-DOF bounds are not offered yet)") for n in result.notes)
+    kept = tuple(n.replace(proven_hint, "; or prove the bounds: `lyapforce bounds --dof 6 --proof`") for n in result.notes)
     notes = (*kept, "6-DOF: position and orientation; λ_m, λ_M, Φ in kg and σ_min(J_x) in m/rad "
              f"depend on L = {box.coordinates.length_scale:g} m")
     return dataclasses.replace(result, coordinates=coordinates_document(arm, box), notes=notes)

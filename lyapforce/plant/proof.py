@@ -244,6 +244,12 @@ class ProvenBounds:
         For ``branch="worst"``: the result on each branch, the top-level values being the
         worst case over them (empty otherwise).
     notes : tuple of str
+    pose : dict or None
+        6-DOF (:func:`lyapforce.plant.proof6.proven_pose_bounds`): the operational coordinates
+        ``x = (p, L·φ)`` and the pose box, as the sampled 6-DOF result's ``coordinates``
+        (:func:`lyapforce.plant.bounds.coordinates_document`); ``workspace`` is then the
+        position box, ``worst_boxes`` are joint boxes (rad) and ``sigma_min_J`` is σ_min(J_x).
+        None: 3-DOF.
     """
 
     lambda_min: float
@@ -279,6 +285,7 @@ class ProvenBounds:
     face_pieces: int = 0
     branches: tuple[ProvenBounds, ...] = ()
     notes: tuple[str, ...] = ()
+    pose: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         # The box these bounds cover was bounded by the proof: its method is "proven",
@@ -298,13 +305,23 @@ class ProvenBounds:
 
         The fields of :func:`~lyapforce.spec.to_dict`, each entry of ``branches`` also named
         by ``name`` (as the sampled :class:`~lyapforce.plant.bounds.BranchBounds` are), so that both
-        kinds of bounds list their branches the same way.
+        kinds of bounds list their branches the same way. For a 6-DOF result ``coordinates`` is
+        ``pose`` (the convention x = (p, L·φ), L, R₀ and the pose box, the key the sampled 6-DOF
+        result uses) and ``search_coordinates`` is ``"joint"``; a 3-DOF one has no ``pose`` key.
 
         Returns
         -------
         dict
         """
         doc = to_dict(self)
+        for entry in [doc, *doc["branches"]]:
+            if entry.get("pose") is not None:
+                # 6-DOF: ``coordinates`` means x = (p, L·φ), as in the sampled 6-DOF result;
+                # the space the search ran in is ``search_coordinates``
+                entry["search_coordinates"] = entry["coordinates"]
+                entry["coordinates"] = entry.pop("pose")
+            else:
+                entry.pop("pose", None)
         for entry in doc["branches"]:
             entry["name"] = entry["branch"]
         for entry, part in zip([doc, *doc["branches"]], [self, *self.branches], strict=True):

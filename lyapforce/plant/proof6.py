@@ -45,14 +45,22 @@ of :class:`lyapforce.plant.operational.Arm6` at random points inside random boxe
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
 import math
+import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from functools import cache
+from typing import Any
 
 import numpy as np
 from flint import arb, arb_mat, fmpq
 
+from lyapforce import tolerances as tol_mod
+from lyapforce.errors import ProofBudgetError, ProofCoverageError, RobotModelError, SpecError
+from lyapforce.plant.bounds import BoundsResult, compute_pose_bounds, coordinates_document
 from lyapforce.plant.intervals import (
     ChainEvaluator,
     DMat,
@@ -66,9 +74,25 @@ from lyapforce.plant.intervals import (
     up,
 )
 from lyapforce.plant.operational import Arm6
+from lyapforce.plant.proof import (
+    BUDGET_HINT,
+    WORST,
+    ProofSettings,
+    ProvenBounds,
+    _assemble,
+    _branch_and_bound,
+    _check_tol,
+    _Enclosure,
+    _Search,
+    _seed_attained,
+    _worst_case,
+    check_budget,
+)
+from lyapforce.runtime.options import merged_options
+from lyapforce.spec import PoseBox
 
 __all__ = ["PoseEnclosure", "PoseEvaluator", "enclose_pose", "inverse_enclosure", "rotation_log",
-           "left_jacobian_inv_enclosure"]
+           "left_jacobian_inv_enclosure", "proven_pose_bounds", "COS_THETA_MIN"]
 
 #: ``cos θ`` must be proved above this over a joint box for its φ to be enclosed (θ < 84°).
 COS_THETA_MIN = 0.1
@@ -198,7 +222,17 @@ def rotation_log(M) -> tuple[list, arb] | None:  # noqa: ANN001
 
 
 def left_jacobian_inv_enclosure(phi: list):  # noqa: ANN201
-    """``J_l(φ)⁻¹ = I − ½[φ]_× + c(θ²)[φ]_×²`` for balls or jets ``φ`` (module docstring)."""
+    """``J_l(φ)⁻¹ = I − ½[φ]_× + c(θ²)[φ]_×²`` for balls or jets ``φ`` (module docstring).
+
+    Parameters
+    ----------
+    phi : list of 3
+        ``φ``, rad: arb balls or :class:`~lyapforce.plant.intervals.DNum` jets.
+
+    Returns
+    -------
+    arb_mat or DMat (3, 3)
+    """
     z = arb(0)
     K = _entries_matrix([[z, -phi[2], phi[1]], [phi[2], z, -phi[0]], [-phi[1], phi[0], z]])
     u = phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2]
@@ -303,9 +337,10 @@ class PoseEvaluator:
         self.R0t = arb_mat([[float(v) for v in row] for row in np.asarray(arm.R0, dtype=float).T])
         self.L = arb(float(arm.L))
 
-    def _x_and_jx(self, q: list):  # noqa: ANN001, ANN202
-        """``(x, φ, cos θ, T⁻¹ block, J_x, B_Q)`` over ``q`` (balls or jets), or None (θ not proved < π/2)."""
-        tk = self.ev.tool(q)
+    def _x_and_jx(self, q: list, inertia: bool = True):  # noqa: ANN001, ANN202
+        """``(x, φ, cos θ, T⁻¹ block, J_x, B_Q)`` over ``q`` (balls or jets; ``B_Q`` None unless
+        ``inertia``), or None (``cos θ`` not proved above :data:`COS_THETA_MIN`)."""
+        tk = self.ev.tool(q, inertia=inertia)
         log = rotation_log(tk.R * self.R0t)
         if log is None:
             return None
@@ -416,3 +451,433 @@ def enclose_pose(arm: Arm6, lo: np.ndarray, hi: np.ndarray) -> PoseEnclosure | N
         configuration where ``J_x`` may be singular.
     """
     return PoseEvaluator(arm).enclose(lo, hi)
+
+
+# --------------------------------------------------------------------------- the search
+def _fmt(v: np.ndarray | Sequence[float]) -> str:
+    return "(" + ", ".join(f"{float(c):.4g}" for c in v) + ")"
+
+
+class _Arm6Plant:
+    r"""A 6-joint arm on one IK branch over a pose box, searched in joint space.
+
+    The plant interface of :func:`lyapforce.plant.proof._branch_and_bound` (``root_boxes``,
+    ``centre``, ``contract``, ``enclose``, ``split_weights``). The root box ``Q0`` is proved to
+    hold the branch's image of the pose box ``X`` by its faces (:func:`proven_pose_bounds`,
+    step 1); a joint box whose ``x`` enclosure misses ``X`` holds no point of the image and is
+    dropped.
+    """
+
+    coordinates = "joint"
+
+    def __init__(self, arm: Arm6, branch: str, box: PoseBox) -> None:
+        self.arm = arm
+        self.branch = branch
+        self.box = box
+        self.pe = PoseEvaluator(arm)
+        self.w_lo = np.asarray(box.lower, dtype=float)
+        self.w_hi = np.asarray(box.upper, dtype=float)
+        atol = tol_mod.JOINT_LIMIT_ATOL
+        self.q_lo = arm.q_lower - atol
+        self.q_hi = arm.q_upper + atol
+        self.face_pieces = 0
+        self.seed: np.ndarray | None = None  # q* of the reachability proof, set by root_boxes
+        self.face_hit: tuple | None = None  # (joint, q, x) of the last face point found inside the box
+
+    # -- the root box
+    def _ik(self, x: np.ndarray, q_guess: np.ndarray | None) -> np.ndarray:
+        try:
+            return self.arm.ik(x, branch=self.branch, q_guess=q_guess)
+        except RobotModelError as exc:
+            raise ProofCoverageError(f"the pose box cannot be covered on the {self.branch!r} branch: {exc}") from None
+
+    def _image_hull(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The branch's IK solutions at the centre and the 2⁶ corners of the pose box (a guide only)."""
+        lo, hi = self.w_lo, self.w_hi
+        centre = 0.5 * (lo + hi)
+        q_c = self._ik(centre, None)
+        qs = [q_c]
+        for corner in itertools.product(*zip(lo, hi, strict=True)):
+            x = np.array(corner)
+            try:
+                q = self.arm.ik(x, branch=self.branch, q_guess=q_c)
+            except RobotModelError:
+                continue  # the proof decides whether the box is covered, not the guide
+            qs.append(q)
+        Qs = np.array(qs)
+        return q_c, Qs.min(axis=0), Qs.max(axis=0)
+
+    def x_enclosure(self, lo: np.ndarray, hi: np.ndarray) -> list[arb] | None:
+        """``x = (p, L·φ)`` over the joint box: the jets' direct enclosure met with the mean-value
+        form about the centre; None where ``cos θ`` is not proved above :data:`COS_THETA_MIN`."""
+        n = 6
+        Q = [hull(float(lo[i]), float(hi[i])) for i in range(n)]
+        qc = 0.5 * (np.asarray(lo, dtype=float) + np.asarray(hi, dtype=float))
+        out = self.pe._x_and_jx(jet(Q), inertia=False)
+        pt = self.pe._x_and_jx([arb(float(v)) for v in qc], inertia=False)
+        if out is None or pt is None:
+            return None
+        xs = []
+        for i in range(6):
+            mv = pt[0][i]
+            for k in range(n):
+                mv = mv + out[4].v[i, k] * (Q[k] - float(qc[k]))
+            xv = out[0][i].v
+            xs.append(mv.intersection(xv) if mv.overlaps(xv) else xv)
+        return xs
+
+    def seed_inside(self, q: np.ndarray) -> bool:
+        """Hypothesis (iii) of the reachability proof: ``x(q)`` lies in the interior of the pose
+        box (proved in ball arithmetic at the exact float ``q``)."""
+        pt = self.pe._x_and_jx([arb(float(v)) for v in q], inertia=False)
+        return pt is not None and all(
+            down(pt[0][i]) > self.w_lo[i] and up(pt[0][i]) < self.w_hi[i] for i in range(6)
+        )
+
+    def _misses(self, lo: np.ndarray, hi: np.ndarray) -> bool:
+        x = self.x_enclosure(lo, hi)
+        return x is not None and any(
+            not (up(x[i]) >= self.w_lo[i] and down(x[i]) <= self.w_hi[i]) for i in range(6)
+        )
+
+    def _face_clear(self, k: int, value: float, lo: np.ndarray, hi: np.ndarray, deadline: float) -> bool:
+        """Prove that x({q_k = value} × the other five ranges) misses the pose box, piece by piece."""
+        a0, b0 = lo.copy(), hi.copy()
+        a0[k] = b0[k] = value
+        stack = [(a0, b0)]
+        min_w = 1e-6 * float(np.max(hi - lo))
+        while stack:
+            a, b = stack.pop()
+            self.face_pieces += 1
+            if self._misses(a, b):
+                continue
+            if time.perf_counter() > deadline:
+                return False
+            w = b - a
+            w[k] = 0.0
+            j = int(np.argmax(w))
+            if w[j] < min_w:
+                q = 0.5 * (a + b)
+                self.face_hit = (k, q, self.arm.coords(q))
+                return False
+            m = 0.5 * (a[j] + b[j])
+            b1, a2 = b.copy(), a.copy()
+            b1[j] = m
+            a2[j] = m
+            stack.append((a, b1))
+            stack.append((a2, b))
+        return True
+
+    def root_boxes(self, deadline: float) -> list[tuple[np.ndarray, np.ndarray]]:
+        """``[Q0]``: a joint box whose twelve faces map outside the pose box (hypothesis (i)),
+        holding a seed ``q*`` with ``x(q*)`` in the interior of the box (hypothesis (iii));
+        see :func:`proven_pose_bounds`."""
+        q_c, qmin, qmax = self._image_hull()
+        if not self.seed_inside(q_c):
+            raise ProofCoverageError(
+                f"{self.arm.name}: the {self.branch!r} branch's IK solution q = {_fmt(q_c)} at the pose box "
+                "centre could not be proved (ball arithmetic) to map inside the box, so the box cannot be "
+                "proved reachable on the branch. Check the box (is it flat, or the IK inaccurate there?)."
+            )
+        # one margin for every joint, a fraction of the largest span: a joint the box hardly
+        # moves (a wrist joint) would otherwise get a face so near the image that proving it
+        # clear of the pose box takes thousands of pieces
+        span = float(np.max(qmax - qmin))
+        for margin in (0.6, 1.2):
+            lo = np.maximum(qmin - margin * span - 0.002, self.q_lo)
+            hi = np.minimum(qmax + margin * span + 0.002, self.q_hi)
+            ok = all(self._face_clear(k, float(v), lo, hi, deadline) for k in range(6) for v in (lo[k], hi[k]))
+            if ok and np.all(q_c >= lo) and np.all(q_c <= hi):
+                self.seed = q_c
+                return [(lo, hi)]
+            if time.perf_counter() > deadline:
+                raise ProofBudgetError(
+                    f"{self.arm.name}: the time limit ran out while proving the {self.branch!r} branch's "
+                    f"joint box ({self.face_pieces} face pieces checked, the faces not all proved to miss "
+                    f"the pose box yet), before any bound; {BUDGET_HINT}."
+                )
+        hit = ""
+        if self.face_hit is not None:
+            k, qh, xh = self.face_hit
+            hit = f" (the face of joint {k + 1} at q = {_fmt(qh)} maps to x = {_fmt(xh)} m, inside the box)"
+        raise ProofCoverageError(
+            f"{self.arm.name}: could not prove a joint box around the {self.branch!r} branch's solution "
+            f"q = {_fmt(q_c)} whose faces all map outside the pose box{hit}, so neither the branch's image "
+            "nor the reachability of every pose on the branch can be proved: part of the box may be out "
+            "of reach on the branch, or the branch comes close to a joint limit, a singularity or another "
+            "branch there. Shrink or move the box."
+        )
+
+    # -- joint boxes of the search
+    def centre(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        q = 0.5 * (lo + hi)
+        x = self.arm.coords(q)
+        inside = bool(np.all(x >= self.w_lo) and np.all(x <= self.w_hi))
+        return q, x, inside
+
+    def contract(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Shrink the joint box to a box holding its configurations that map into the pose box
+        (:meth:`_gauss_seidel`); None when it holds none."""
+        return self._gauss_seidel(np.asarray(lo, dtype=float), np.asarray(hi, dtype=float), self.w_lo, self.w_hi)
+
+    def _gauss_seidel(self, qlo: np.ndarray, qhi: np.ndarray, xlo: np.ndarray,
+                      xhi: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """A joint box holding every configuration of ``[qlo, qhi]`` that maps into the pose box
+        ``[xlo, xhi]``: one preconditioned Gauss-Seidel pass on ``x(q) = x(q_c) + J̄ (q − q_c)``
+        with ``J̄`` in the enclosure of ``J_x`` over the joint box (as
+        :meth:`lyapforce.plant.proof._ChainPlant.contract`); None when there is none."""
+        n = 6
+        Q = [hull(float(qlo[i]), float(qhi[i])) for i in range(n)]
+        qc = 0.5 * (qlo + qhi)
+        out = self.pe._x_and_jx(jet(Q), inertia=False)
+        pt = self.pe._x_and_jx([arb(float(v)) for v in qc], inertia=False)
+        if out is None or pt is None:
+            return qlo, qhi
+        xc = pt[0]
+        # J_x over the box: the direct enclosure met with its mean-value form
+        JQ = out[4].v
+        mv = pt[4]
+        for k in range(n):
+            mv = mv + out[4].d[k] * (Q[k] - float(qc[k]))
+        JQ = _intersect(JQ, mv)
+        Jm = np.array([[float(pt[4][i, j].mid()) for j in range(n)] for i in range(n)])
+        try:
+            Yf = np.linalg.inv(Jm)
+        except np.linalg.LinAlgError:
+            return qlo, qhi
+        if not np.all(np.isfinite(Yf)):
+            return qlo, qhi
+        Y = arb_mat([[float(v) for v in row] for row in Yf])
+        A = Y * JQ
+        r = [hull(float(xlo[i]), float(xhi[i])) - xc[i] for i in range(n)]
+        b = []
+        for k in range(n):
+            acc = arb(0)
+            for j in range(n):
+                acc = acc + Y[k, j] * r[j]
+            b.append(acc)
+        dq = [Q[k] - float(qc[k]) for k in range(n)]
+        for k in range(n):
+            if A[k, k].contains(0):
+                continue
+            rest = b[k]
+            for j in range(n):
+                if j != k:
+                    rest = rest - A[k, j] * dq[j]
+            cand = rest / A[k, k]
+            if not cand.overlaps(dq[k]):
+                return None
+            dq[k] = cand.intersection(dq[k])
+        new_lo = np.array([max(qlo[k], down(dq[k] + float(qc[k]))) for k in range(n)])
+        new_hi = np.array([min(qhi[k], up(dq[k] + float(qc[k]))) for k in range(n)])
+        if np.any(new_lo > new_hi):
+            return None
+        return new_lo, new_hi
+
+    def enclose(self, lo: np.ndarray, hi: np.ndarray) -> _Enclosure | str | None:
+        """Enclosures over the joint box (:meth:`PoseEvaluator.enclose`); ``"outside"`` if its
+        ``x`` misses the pose box, None if ``J_x`` may be singular (or ``cos θ`` is unproved)."""
+        e = self.pe.enclose(lo, hi)
+        if e is None:
+            return None
+        inside = True
+        for i in range(6):
+            if not (up(e.x[i]) >= self.w_lo[i] and down(e.x[i]) <= self.w_hi[i]):
+                return "outside"
+            inside = inside and down(e.x[i]) >= self.w_lo[i] and up(e.x[i]) <= self.w_hi[i]
+        return _Enclosure(B=e.B, D=e.D, J=e.Jx, q_centre=0.5 * (lo + hi), B_mv=e.B_mv, J_mv=e.J_mv,
+                          maps_inside=inside)
+
+    def split_weights(self, enc: _Enclosure | None, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Edge lengths weighted by how far each joint moves x."""
+        if enc is None:
+            return hi - lo
+        Jm = np.array([[float(enc.J[i, j].mid()) for j in range(6)] for i in range(6)])
+        return (hi - lo) * (np.linalg.norm(Jm, axis=0) + 1e-3)
+
+
+def _pose_text(box: PoseBox) -> str:
+    ws = box.workspace
+    c = box.coordinates
+    return (f"p in {list(ws.lower)} .. {list(ws.upper)} m × φ in {list(box.orientation_lower)} .. "
+            f"{list(box.orientation_upper)} rad around R₀ = {list(c.reference_orientation)} (rotation vector), "
+            f"L = {c.length_scale:g} m")
+
+
+def proven_pose_bounds(
+    arm: Arm6,
+    box: PoseBox,
+    options: ProofSettings | None = None,
+    *,
+    sampled: BoundsResult | None = None,
+    attained: Sequence[float] | None = None,
+    **settings: Any,
+) -> ProvenBounds:
+    r"""Prove λ_m, λ_M (37), Φ (28) of the 6×6 B and a lower bound of σ_min(J_x) over a pose box.
+
+    The proof, for one IK branch (``box.workspace.branch``) over the pose box ``X`` (position
+    box × orientation box of φ, in ``x = (p, L·φ)``), is the 3-joint proof of
+    :mod:`lyapforce.plant.proof` with ``x = h(q)`` in place of the forward kinematics:
+
+    1. **The branch's image, enclosed.** A joint box ``Q0`` is built around the branch's IK
+       solutions at the box's centre and 2⁶ corners (a guide only), with one margin for every
+       joint, and *proved* to contain the whole image ``q_b(X)``: ``x`` of each of its twelve
+       faces misses ``X`` (ball arithmetic on face pieces, bisected until each is excluded), and
+       it holds the seed ``q*`` (the IK at the centre) with ``x(q*)`` proved inside ``X``.
+       Hypotheses (i)–(iii) of the 3-joint proof's reachability argument then hold (σ_min(J_x)
+       is proved positive on every kept box), and that argument uses nothing of the dimension:
+       every pose of the box has an IK solution in ``Q0``, every such solution satisfies the
+       bounds, and the branch's solution, continued from the IK at the centre, stays in ``Q0``
+       (the one modelling assumption: a branch is a continuous IK solution over the box).
+       ``Q0`` is clipped to the joint limits.
+    2. **Plant quantities over joint boxes** (:func:`enclose_pose`): the search bisects ``Q0``,
+       drops boxes whose ``x`` enclosure misses ``X`` (or that the Gauss-Seidel contraction
+       empties), and bounds the others; a box reaching a configuration where ``J_x`` may be
+       singular, or where ``cos |φ| > COS_THETA_MIN`` is not proved, is split.
+    3. **Eigenvalues and norms**: λ(B) by :func:`lyapforce.plant.intervals._eig_bounds_mv`, σ_min(J_x)
+       by :func:`lyapforce.plant.intervals._sigma_min_lb_mv`, and ``φ ≤ ‖[vec D_1 … vec D_6]‖₂``
+       (the Frobenius bound; the sphere covering of the 3-joint proof is not used for S⁵), Φ =
+       e_max φ. The branch and bound, stopping rule and partial results are
+       :func:`lyapforce.plant.proof._branch_and_bound`'s.
+
+    ``branch = "worst"`` proves every branch the sampled estimate keeps (those the IK finds at
+    the centre that reach every sampled pose), each as above, and returns the worst case — a
+    chosen set of branches, not one proved complete (as for the 3-joint proof).
+
+    Parameters
+    ----------
+    arm : Arm6
+        The 6-joint arm (re-expressed in ``box.coordinates`` when its own differ).
+    box : PoseBox
+        The pose box; its workspace's ``e_max`` (m, in x) and ``branch`` are used.
+    options : ProofSettings, optional
+        Gap target and budgets (``workers`` is not used: the branches run one after the other).
+    sampled : BoundsResult, optional
+        The sampled estimate on the same box and branch
+        (:func:`lyapforce.plant.bounds.compute_pose_bounds`; computed when omitted and
+        ``run_sampled``).
+    attained : sequence of 4 floats, optional
+        As for :func:`lyapforce.plant.proof.proven_bounds` (a stopping rule only).
+    **settings
+        Fields of :class:`~lyapforce.plant.proof.ProofSettings`, each overriding ``options``.
+
+    Returns
+    -------
+    ProvenBounds
+        With ``pose`` (the coordinates and the pose box, as the sampled 6-DOF result's
+        ``coordinates``) and ``coordinates = "joint"``; ``sigma_min_J`` is σ_min(J_x), m/rad.
+
+    Raises
+    ------
+    SpecError
+        A bad budget, or a pose box whose φ reaches ``acos(COS_THETA_MIN)``.
+    ProofCoverageError
+        The branch's image of the box could not be proved (a face of ``Q0`` not proved to miss
+        the box), or the IK misses the centre.
+    ProofSingularError
+        σ_min(J_x) cannot be bounded away from 0 (names the point).
+    ProofBudgetError
+        A budget ran out first; ``.partial`` holds the valid bounds proved so far.
+    """
+    opts = merged_options(ProofSettings, options, settings, owner="proven_pose_bounds")
+    t0 = time.perf_counter()
+    if not isinstance(arm, Arm6):
+        raise SpecError("robot.dof", f"proven 6-DOF bounds need a 6-joint arm (dof = 6), got {type(arm).__name__}.")
+    if not isinstance(box, PoseBox):
+        raise SpecError("workspace", f"expected a PoseBox, got {type(box).__name__}.")
+    check_budget(opts.tol, opts.time_limit, opts.max_boxes)
+    if arm.coordinates != box.coordinates:
+        arm = arm.with_coordinates(box.coordinates)
+    far = [max(abs(a), abs(b)) for a, b in zip(box.orientation_lower, box.orientation_upper, strict=True)]
+    reach = math.sqrt(sum(v * v for v in far))
+    limit = math.acos(COS_THETA_MIN)
+    if reach >= limit:
+        raise SpecError(
+            "workspace.orientation_box",
+            f"reaches |φ| = {reach:.6g} rad at φ = {_fmt(far)} rad; proven 6-DOF bounds need every φ of the box "
+            f"below {limit:.4g} rad (cos |φ| > {COS_THETA_MIN:g}, where the log of the rotation is enclosed). "
+            "Shrink the orientation box or choose R₀ nearer the task's orientations.",
+        )
+    ws = box.workspace
+    if ws.branch == WORST:
+        return _worst6(arm, box, opts, t0)
+    if ws.branch not in arm.branch_names:
+        raise RobotModelError(
+            f"{arm.name} with six joints has no inverse-kinematics branch {ws.branch!r}; its branches are "
+            f"{', '.join(arm.branch_names)} (or {WORST!r})."
+        )
+    if sampled is None and opts.run_sampled:
+        sampled = compute_pose_bounds(arm, box, show_progress=False)
+    plant = _Arm6Plant(arm, ws.branch, box)
+    s = _Search(robot=arm, plant=plant, ws=ws, tol=_check_tol(opts.tol), t0=t0, x_inf=None, ball_inside=None)
+    _seed_attained(s, sampled, False, attained)
+    pose = coordinates_document(arm, box)
+
+    def note() -> str:
+        return (f"6-DOF: pose box {_pose_text(box)}; σ_min(J) is σ_min(J_x) (m/rad); the branch's image is "
+                f"proved to lie in the initial joint box as in the 3-joint proof (its twelve faces map outside "
+                f"the pose box, {plant.face_pieces} face pieces checked); Φ is bounded by the Frobenius norm "
+                "of ∂B/∂x (no covering of the sphere of directions e in six dimensions)")
+
+    try:
+        leaves = _branch_and_bound(s, opts.max_boxes, float(opts.time_limit))
+    except ProofBudgetError as exc:
+        if exc.partial is not None:  # the message already quotes the partial bounds
+            exc.partial = dataclasses.replace(exc.partial, pose=pose, notes=(*exc.partial.notes, note()),
+                                              face_pieces=plant.face_pieces)
+        raise
+    result = _assemble(s, leaves)
+    return dataclasses.replace(result, pose=pose, notes=(*result.notes, note()))
+
+
+def _worst6(arm: Arm6, box: PoseBox, opts: ProofSettings, t0: float) -> ProvenBounds:
+    """``branch = "worst"``: each branch the sampled estimate keeps, proved in turn; the worst case."""
+    ws = box.workspace
+    sampled = compute_pose_bounds(arm, box, show_progress=False) if opts.run_sampled else None
+    if sampled is not None:
+        names = [b.name for b in sampled.branches]
+        missed = list(sampled.unreachable_branches)
+    else:
+        names = list(arm.ik_solutions(0.5 * (np.asarray(box.lower) + np.asarray(box.upper))))
+        missed = []
+    if not names:
+        raise ProofCoverageError(f"{arm.name}: no IK branch reaches the whole pose box; shrink or move it.")
+    floor = None
+    if sampled is not None and sampled.lambda_min is not None:
+        floor = (sampled.lambda_min, sampled.lambda_max, sampled.phi / ws.e_max, sampled.sigma_min_J)
+    parts: list[ProvenBounds] = []
+    partials: list[ProvenBounds] = []
+    out_of_budget: list[str] = []
+    per_branch = float(opts.time_limit) / len(names)
+    for k, b in enumerate(names):
+        left = min(float(opts.time_limit) - (time.perf_counter() - t0), per_branch * (k + 1) - (time.perf_counter() - t0))
+        left = max(left, 1e-3)
+        sub = dataclasses.replace(box, workspace=dataclasses.replace(ws, branch=b))
+        own = next((bb for bb in sampled.branches if bb.name == b), None) if sampled is not None else None
+        try:
+            parts.append(proven_pose_bounds(
+                arm, sub, dataclasses.replace(opts, time_limit=left, max_boxes=max(1, opts.max_boxes // len(names))),
+                sampled=_branch_result(sampled, own, sub) if own is not None else None, attained=floor,
+            ))
+        except ProofBudgetError as exc:
+            out_of_budget.append(b)
+            if exc.partial is not None:
+                partials.append(exc.partial)
+    pose = coordinates_document(arm, box)
+    if out_of_budget:
+        msg = (f"{arm.name}: the budget ran out on branch(es) {', '.join(out_of_budget)} before every bound "
+               f"was within {100 * opts.tol:g} % of the attained value; {BUDGET_HINT}.")
+        combined = None
+        if len(partials) == len(out_of_budget):
+            combined = dataclasses.replace(_worst_case(parts + partials, names, ws, t0, missed), pose=pose)
+        raise ProofBudgetError(msg, partial=combined)
+    return dataclasses.replace(_worst_case(parts, names, ws, t0, missed), pose=pose)
+
+
+def _branch_result(sampled: BoundsResult, own: Any, box: PoseBox) -> BoundsResult:
+    """The sampled result of one branch (its extremes) as a :class:`BoundsResult` for the search."""
+    return dataclasses.replace(
+        sampled, lambda_min=own.lambda_min, lambda_max=own.lambda_max, phi=own.phi,
+        sigma_min_J=own.sigma_min_J, lambda_min_at=own.lambda_min_at, lambda_max_at=own.lambda_max_at,
+        phi_at=own.phi_at, sigma_min_J_at=own.sigma_min_J_at, branches=(own,), workspace=box.workspace,
+    )
