@@ -41,6 +41,14 @@ every quantity is a ball enclosing its value over the box, with balls enclosing 
 Every operation is python-flint's ``arb`` (outward rounding), so each enclosure holds the
 exact value for every configuration in the box; the tests check the floating-point values
 of :class:`lyapforce.plant.operational.Arm6` at random points inside random boxes.
+
+**The search** (:func:`proven_pose_bounds`) is :mod:`lyapforce.plant.proof`'s branch and bound
+over joint boxes, with the 6-joint plant :class:`_Arm6Plant` (its docstring states the proof).
+The enclosures are first-order forms (the 3-joint proof's second-order forms,
+:class:`lyapforce.plant.intervals.QMat`, are written for three variables): measured on a UR5
+joint box of half-width 2.5 mrad, ``B``'s radius is about twice the true half-spread, but
+``∂B/∂x``'s about a hundred times, so Φ stays loose (measured bounds and times: the docs'
+theory page, "Proven 6-DOF bounds").
 """
 
 from __future__ import annotations
@@ -140,9 +148,12 @@ def _asinc_tail(b: arb, n: int, deriv: bool) -> arb:
 
 
 def _jlinv_tail(b: arb, n: int, deriv: bool) -> arb:
-    """Upper bound of the tail after ``a_0..a_{n-1}`` of ``c(u)`` (or its derivative) at ``u = b``."""
+    """Upper bound of the tail after ``a_0..a_{n-1}`` of ``c(u)`` (or its derivative) at ``u = b``
+    (unbounded, ``[± inf]``, where the bound's series diverges: ``u ≥ 2π²``)."""
     rho = 1 / (4 * arb.pi() ** 2)
     s = b * rho
+    if not s < 0.5:
+        return arb(0, math.inf)
     if deriv:
         return rho / arb.pi() ** 2 * (n * s ** (n - 1) * (1 - s) + s**n) / ((1 - s) * (1 - s))
     return s**n / ((1 - s) * arb.pi() ** 2)
@@ -192,6 +203,22 @@ def _jlinv_c(u):  # noqa: ANN001, ANN202
 
 
 # --------------------------------------------------------------------------- SO(3)
+def _rotation_enclosure(r: Sequence[float]) -> arb_mat:
+    """``exp([r]_×)`` of a rotation vector (rad) in ball arithmetic (Rodrigues), so that
+    ``R R₀ᵀ`` encloses an exact rotation (the float matrix of R₀ is orthogonal only to rounding)."""
+    v = [arb(float(c)) for c in r]
+    eye = arb_mat([[1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    if all(float(c) == 0.0 for c in r):
+        return eye
+    th = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+    a = [c / th for c in v]
+    z = arb(0)
+    K = arb_mat([[z, -a[2], a[1]], [a[2], z, -a[0]], [-a[1], a[0], z]])
+    sn, cs = th.sin_cos()
+    return eye + K * sn + (K * K) * (1 - cs)
+
+
+
 def _value(x):  # noqa: ANN001, ANN202
     return x.v if isinstance(x, (DNum, DMat)) else x
 
@@ -334,7 +361,7 @@ class PoseEvaluator:
         self.arm = arm
         self.ev = ChainEvaluator(chain_from_pinocchio(arm.model, arm.frame_id))
         self.n = self.ev.n
-        self.R0t = arb_mat([[float(v) for v in row] for row in np.asarray(arm.R0, dtype=float).T])
+        self.R0t = _rotation_enclosure(arm.coordinates.reference_orientation).transpose()
         self.L = arb(float(arm.L))
 
     def _x_and_jx(self, q: list, inertia: bool = True):  # noqa: ANN001, ANN202
@@ -503,6 +530,10 @@ class _Arm6Plant:
                 q = self.arm.ik(x, branch=self.branch, q_guess=q_c)
             except RobotModelError:
                 continue  # the proof decides whether the box is covered, not the guide
+            # the branch is continuous: take each revolute angle within π of the centre's
+            # (the IK may return it shifted by 2π), when that stays within the joint limits
+            near = q_c + np.mod(q - q_c + math.pi, 2 * math.pi) - math.pi
+            q = np.where(self.arm._revolute & (near >= self.q_lo) & (near <= self.q_hi), near, q)
             qs.append(q)
         Qs = np.array(qs)
         return q_c, Qs.min(axis=0), Qs.max(axis=0)
