@@ -18,6 +18,19 @@ Rows:
   **self-comparison** (the same search, the previous implementation), CPU time of this
   process, the two runs back to back.
 
+* "proof 6-DOF" (issue 21): :func:`lyapforce.plant.proof6.proven_pose_bounds` on the UR5's
+  whole arm over a 5 cm cube × ±0.05 rad pose box round p = (0.4, 0, 0.15) m (the centre
+  region of ``examples/ur5_6dof.toml``), R₀ = (π, 0, 0), L = 0.1 m, e_max = 0.025 m, on the
+  branch ``left_up_noflip`` and ``worst``; tolerance 10 %, budget 300 s (the issue's target:
+  within 10 % in ≤ 300 s). The note gives the gaps of the bounds proved, or why there are none.
+  Measured (2 shared cores, load 2.6-4.6): neither row meets the target, and neither proves a
+  bound within the 300 s: on ``left_up_noflip`` the budget ran out (240 s CPU) while joint
+  boxes of the image were still without an enclosure (J_x not yet proved regular on them, so
+  no partial result); on ``worst`` every one of the 8 branches ran out of its 37 s share.
+  On smaller boxes the proof does give bounds: a 1 cm cube × ±5 mrad box, one branch, 40 s:
+  λ_M within 16 %, σ_min(J_x) within 14 %, Φ 12 times the sampled value, λ_m not yet bounded
+  away from 0 (first-order enclosures of ∂B/∂x; see :mod:`lyapforce.plant.proof6`).
+
 The peer ratio of the box rows is proof time / sampled-estimate time (``compute_bounds``
 with its defaults on the same box), the cost of turning the estimate into a proof, also a
 self-comparison. Every row's note gives the machine's load average (1 min) before and after

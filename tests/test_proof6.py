@@ -198,7 +198,8 @@ def test_proven_6dof_bounds_hold_at_an_independent_dense_sample(arm, proved6):
     (["--time-limit", "0"], "--time-limit"),
     (["--tol", "1.5"], "--tol"),
     (["--max-boxes", "0"], "--max-boxes"),
-], ids=["phi-beyond-proof-limit", "time-zero", "tol-above-one", "boxes-zero"])
+    (["--x-inf", "0.4,0,0.15"], "--x-inf"),
+], ids=["phi-beyond-proof-limit", "time-zero", "tol-above-one", "boxes-zero", "x-inf"])
 def test_cli_proof6_bad_input_names_the_flag_and_exits_2(extra, flag):
     args = [a for a in POSE if not a.startswith("--orientation-box")] if extra[0].startswith("--orientation-box") else POSE
     r = runner.invoke(app, ["bounds", *args, "--proof", *extra])

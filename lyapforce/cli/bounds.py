@@ -231,6 +231,10 @@ def bounds_command(
     ws, dws = _workspace(box, prob, spec, default, quiet=quiet or as_json)
     six = _six_dof_flags(box, dws, arm.dof, spec)
     if six is not None:
+        if centre is not None:
+            fail("--x-inf: the error-ball check is not offered with --dof 6 yet (the ball lives in "
+                 "x = (p, L·φ), six coordinates); drop --x-inf and check that the 6-D ball around the "
+                 "equilibrium fits the pose box.")
         _bounds6(spec, arm.dof, ws, six, search, (proof, budget), as_json, quiet)
         return
     model = load_robot(spec)
