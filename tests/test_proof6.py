@@ -225,3 +225,22 @@ def test_cli_proof6_a_singular_pose_box_is_refused_with_the_point(arm):
                             "--branch", arm.branch_of(q), "--proof", "--time-limit", "30"])
     assert r.exit_code == 2, r.output
     assert "singularity" in r.stderr and "p = (" in r.stderr and "q = (" in r.stderr, r.stderr
+
+
+def test_cli_proof6_completes_on_a_tiny_box_with_a_loose_target():
+    """2 mm cube × ±0.5 mrad, tolerance 90 %: the proof closes (exit 0, ``complete``), and its
+    bounds bracket the sampled ones; λ_M and σ_min(J_x) within a few % (measured 0.5 % and 3 %),
+    Φ only within the loose target (the Frobenius bound of first-order ∂B/∂x enclosures)."""
+    args = ["bounds", "--robot", "ur5", "--dof", "6", "--workspace", "0.399:0.401,-0.001:0.001,0.149:0.151",
+            "--reference-orientation", "3.141592653589793,0,0",
+            "--orientation-box=-0.0005:0.0005,-0.0005:0.0005,-0.0005:0.0005", "--length-scale", "0.1",
+            "--e-max", "0.001", "--branch", BRANCH]
+    r = runner.invoke(app, [*args, "--proof", "--tol", "0.9", "--time-limit", "60", "--json"])
+    assert r.exit_code == 0, r.stderr
+    p = json.loads(r.stdout)
+    assert p["complete"] is True and p["lambda_min_bounded"] is True
+    assert max(p["gap_lambda_min"], p["gap_lambda_max"], p["gap_phi"]) <= 0.9
+    assert p["sampled_lambda_min"] >= p["lambda_min"] > 0
+    assert p["sampled_lambda_max"] <= p["lambda_max"] <= 1.05 * p["sampled_lambda_max"]
+    assert p["sampled_phi"] <= p["phi"]
+    assert 0 < p["sigma_min_J"] <= p["sampled_sigma_min_J"]
