@@ -417,28 +417,21 @@ class _Enclosure:
     D_mv: tuple | None = None  # (centres, slopes, steps): D_i ∈ centres_i + Σ slopes_i[n] steps_n
 
 
-def _operational(J: arb_mat, M: arb_mat, dJ, dM, Jinv=None) -> tuple[arb_mat, arb_mat, tuple[arb_mat, ...]]:  # noqa: ANN001
+def _operational(J: arb_mat, M: arb_mat, dJ, dM) -> tuple[arb_mat, arb_mat, tuple[arb_mat, ...]]:  # noqa: ANN001
     """``J^{-1}``, ``B`` (3a) and ``∂B/∂x_i`` (the formula of :mod:`lyapforce.plant.robots`).
 
     The arguments are ball matrices, or second-order forms (:class:`lyapforce.plant.intervals.QMat`)
     over a joint box, as :meth:`_ChainPlant.enclose` passes them; the results are of the same
-    kind. ``Jinv``, when given, is an enclosure of ``J^{-1}`` computed by the caller (the
-    6-joint arm's preconditioned inverse, :mod:`lyapforce.plant.proof6`). Raises
-    ZeroDivisionError if some matrix in ``J`` may be singular.
+    kind. Raises ZeroDivisionError if some matrix in ``J`` may be singular.
     """
-    if Jinv is None:
-        Jinv = J.inv()
+    Jinv = J.inv()
     Jit = Jinv.transpose()
     B = Jit * M * Jinv
     D = []
-    n = len(dJ)  # 3, or 6 for the 6-joint arm (J = J_x there, :mod:`lyapforce.plant.proof6`)
-    for i in range(n):
-        a = [Jinv[k, i] for k in range(n)]  # each entry (and its form's parts) once
-        dJx = dJ[0] * a[0]
-        dMx = dM[0] * a[0]
-        for k in range(1, n):
-            dJx = dJx + dJ[k] * a[k]
-            dMx = dMx + dM[k] * a[k]
+    for i in range(3):
+        a0, a1, a2 = Jinv[0, i], Jinv[1, i], Jinv[2, i]  # each entry (and its form's parts) once
+        dJx = dJ[0] * a0 + dJ[1] * a1 + dJ[2] * a2
+        dMx = dM[0] * a0 + dM[1] * a1 + dM[2] * a2
         K = B * dJx * Jinv
         D.append(Jit * dMx * Jinv - K - K.transpose())
     return Jinv, B, tuple(D)

@@ -7,8 +7,10 @@ The 6-DOF counterpart of :mod:`lyapforce.plant.proof`, in the coordinates of
 .. math:: B = J_x^{-T} B_Q J_x^{-1},
 
 the structure of the 3-joint ``B = J^{-T} B_Q J^{-1}`` with the square ``J_x`` in place of
-``J``, so that ``∂B/∂x_i`` is the same formula (:func:`lyapforce.plant.proof._operational`,
-the one home of it) given ``J_x``, ``∂J_x/∂q_k``, ``B_Q`` and ``∂B_Q/∂q_k``.
+``J``, so that ``∂B/∂x_i`` is the formula of :func:`lyapforce.plant.proof._operational` given
+``J_x``, ``∂J_x/∂q_k``, ``B_Q`` and ``∂B_Q/∂q_k``; here it is taken along ``q_k`` and then
+chained to ``x_i`` (below), which on the same ball inputs gave an enclosure of ``∂B/∂x``
+8 times narrower than the formula along ``x_i`` (UR5 joint box of half-width 2.5 mrad).
 
 **Enclosures over a joint box** (:func:`enclose_pose`). The chain's kinematics and ``B_Q``
 run in first-order jets over the box (:meth:`lyapforce.plant.intervals.ChainEvaluator.tool`):
@@ -35,8 +37,8 @@ every quantity is a ball enclosing its value over the box, with balls enclosing 
   ``x``, ``J_x``, ``B_Q``, ``J_x⁻¹`` (slopes ``−J_x⁻¹ ∂J_x/∂q_k J_x⁻¹``) and ``B`` are met with
   their mean-value forms about the box centre (the value there, thin, plus slopes over the
   box times ``dq``), so that the slopes' overestimation enters at second order only;
-  measured on a UR5 box of half-width 2.5 mrad this narrows ``J_x⁻¹`` and ``B`` by factors
-  of about 20 and 60 over the plain ball evaluation.
+  measured on a UR5 box of half-width 2.5 mrad this narrows ``B`` from a radius of 5.6 kg
+  (the plain ball evaluation) to 0.18 kg, against a true half-spread of 0.08 kg.
 
 Every operation is python-flint's ``arb`` (outward rounding), so each enclosure holds the
 exact value for every configuration in the box; the tests check the floating-point values
