@@ -244,3 +244,25 @@ def test_cli_proof6_completes_on_a_tiny_box_with_a_loose_target():
     assert p["sampled_lambda_max"] <= p["lambda_max"] <= 1.05 * p["sampled_lambda_max"]
     assert p["sampled_phi"] <= p["phi"]
     assert 0 < p["sigma_min_J"] <= p["sampled_sigma_min_J"]
+
+
+def test_sylvester_test_and_eigenvalue_bounds_hold_beyond_three_by_three():
+    """Two negative eigenvalues past the third row: the first two leading minors and the full
+    determinant are positive (the three the 3×3 test checked), the matrix is not definite."""
+    from flint import arb_mat
+
+    from lyapforce.plant.intervals import _eig_bounds, _eig_bounds_mv, _pd
+
+    A = [[arb(float(v)) for v in row] for row in np.diag([1.0, 1.0, -1.0, -1.0, 1.0, 1.0])]
+    assert not _pd(A)
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        G = rng.normal(size=(6, 6))
+        S = G @ G.T - 3.0 * np.eye(6)
+        w = np.linalg.eigvalsh(S)
+        B = arb_mat(S.tolist())
+        lo, hi = _eig_bounds(B)
+        assert lo <= w[0] and w[-1] <= hi
+        lo2, hi2 = _eig_bounds_mv(B, B, [], [])
+        assert lo2 <= w[0] and w[-1] <= hi2
+        assert _pd([[arb(float(v)) for v in row] for row in (S - (w[0] - 1e-6) * np.eye(6))])
