@@ -1,0 +1,268 @@
+"""Proven 6-DOF bounds (issue 21): the ball enclosures of :mod:`lyapforce.plant.proof6` and the search.
+
+Containment is checked exactly (``arb.contains`` of the float value, no tolerance): the float
+values of :class:`lyapforce.plant.operational.Arm6` differ from the exact ones by rounding
+(and, for ∂B/∂x, by its central difference in φ, below 1e-10 relative), far below the
+overestimation of any enclosure over a box.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from flint import arb
+
+from lyapforce.plant import proof6
+from lyapforce.plant.operational import left_jacobian_inv, rotation_vector, ur5_arm6
+from lyapforce.spec import OperationalCoordinates
+
+R0 = (np.pi, 0.0, 0.0)  # tool pointing down, as examples/ur5_6dof.toml
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return ur5_arm6().with_coordinates(OperationalCoordinates(reference_orientation=R0, length_scale=0.1))
+
+
+def _inside(ball, value: float) -> bool:
+    return bool(ball.contains(arb(float(value))))
+
+
+def _mat_inside(A, V: np.ndarray) -> bool:
+    n, m = V.shape
+    return all(_inside(A[i, j], V[i, j]) for i in range(n) for j in range(m))
+
+
+def _rad(A) -> float:  # noqa: ANN001
+    return max(float(A[i, j].rad()) for i in range(A.nrows()) for j in range(A.ncols()))
+
+
+def _near(ball, value: float, atol: float = 1e-13) -> bool:
+    """At a point (a thin ball) the float closed form itself carries rounding errors of ~1e-16:
+    compared with a stated tolerance, 1e-13 absolute, instead of exact containment."""
+    return abs(float(ball.mid()) - float(value)) <= float(ball.rad()) + atol
+
+
+def test_series_of_the_left_jacobian_inverse_and_the_log_match_the_closed_forms():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        phi = rng.normal(size=3)
+        phi *= rng.uniform(0.0, 1.4) / np.linalg.norm(phi)
+        E = proof6.left_jacobian_inv_enclosure([arb(float(v)) for v in phi])
+        Jli = left_jacobian_inv(phi)
+        assert all(_near(E[i, j], Jli[i, j]) for i in range(3) for j in range(3))
+        assert _rad(E) < 1e-12
+        from lyapforce.plant.operational import _pin
+
+        R = np.array(_pin().exp3(phi))
+        from flint import arb_mat
+
+        out = proof6.rotation_log(arb_mat(R.tolist()))
+        assert out is not None
+        got, _cos = out
+        assert all(_near(got[i], rotation_vector(R)[i]) for i in range(3))
+
+
+def test_log_refuses_a_rotation_whose_angle_is_not_proved_below_the_limit():
+    from flint import arb_mat
+
+    from lyapforce.plant.operational import _pin
+
+    R = np.array(_pin().exp3(np.array([0.0, 1.6, 0.0])))  # θ = 1.6 rad: cos θ < 0
+    assert proof6.rotation_log(arb_mat(R.tolist())) is None
+
+
+@pytest.mark.parametrize("half", [0.004, 0.01], ids=["half-4mrad", "half-10mrad"])
+def test_enclosures_hold_the_arm6_values_at_random_points_of_random_boxes(arm, half):
+    rng = np.random.default_rng(7)
+    pe = proof6.PoseEvaluator(arm)
+    sols = arm.ik_solutions(np.array([0.4, 0.0, 0.15, 0.0, 0.0, 0.0]))
+    checked = 0
+    for b in range(5):
+        q0 = sols[list(sols)[b % len(sols)]] + rng.uniform(-0.02, 0.02, 6)
+        w = half * rng.uniform(0.5, 1.0, 6)
+        lo, hi = q0 - w, q0 + w
+        e = pe.enclose(lo, hi)
+        assert e is not None
+        for _ in range(10):
+            q = lo + (hi - lo) * rng.random(6)
+            st = arm.operational(q)
+            dB = arm.dB_dx(q)
+            phi = st.x[3:] / arm.L
+            assert all(_inside(e.x[i], st.x[i]) for i in range(6))
+            assert all(_inside(e.phi[i], phi[i]) for i in range(3))
+            assert _mat_inside(e.T_inv, np.linalg.inv(st.T))
+            assert _mat_inside(e.Jx, st.Jx)
+            assert _mat_inside(e.B, st.B)
+            for i in range(6):
+                assert _mat_inside(e.D[i], dB[i])
+            checked += 1
+    assert checked >= 50
+
+
+def test_enclosures_shrink_with_the_box(arm):
+    pe = proof6.PoseEvaluator(arm)
+    q0 = arm.ik(np.array([0.4, 0.0, 0.15, 0.0, 0.0, 0.0]), branch="left_up_noflip")
+    widths = []
+    for half in (0.008, 0.004, 0.002, 0.001):
+        e = pe.enclose(q0 - half, q0 + half)
+        assert e is not None
+        widths.append((_rad(e.Jx), _rad(e.B), max(_rad(d) for d in e.D), max(float(v.rad()) for v in e.x)))
+    W = np.array(widths)
+    assert np.all(np.diff(W, axis=0) < 0), W
+    # first order in the box size for x and J_x: halving the box at least about halves them
+    assert np.all(W[-1, [0, 3]] < 0.6 * W[-2, [0, 3]]), W
+
+
+def test_a_box_across_a_singularity_gives_no_enclosure(arm):
+    pe = proof6.PoseEvaluator(arm)
+    q0 = arm.ik(np.array([0.4, 0.0, 0.15, 0.0, 0.0, 0.0]), branch="left_up_noflip").copy()
+    q0[4] = 0.0  # wrist singularity of the UR5: joint 5 at 0 (axes 4 and 6 parallel)
+    assert arm.sigma_min(q0) < 1e-9
+    assert pe.enclose(q0 - 0.001, q0 + 0.001) is None
+
+
+# --------------------------------------------------------------------------- the search and the CLI
+import json  # noqa: E402
+
+from typer.testing import CliRunner  # noqa: E402
+
+from lyapforce.cli import app  # noqa: E402
+from lyapforce.cli.bounds import EXIT_PROOF_INCOMPLETE  # noqa: E402
+from lyapforce.plant.bounds import phi_unit  # noqa: E402
+
+runner = CliRunner()
+BRANCH = "left_up_noflip"
+#: A 1 cm UR5 cube round p = (0.4, 0, 0.15) × ±5 mrad around the tool pointing down.
+POSE = ["--robot", "ur5", "--dof", "6", "--workspace", "0.395:0.405,-0.005:0.005,0.145:0.155",
+        "--reference-orientation", "3.141592653589793,0,0", "--orientation-box=-0.005:0.005,-0.005:0.005,-0.005:0.005",
+        "--length-scale", "0.1", "--e-max", "0.005", "--branch", BRANCH]
+
+
+def _bounds(*extra: str) -> tuple[int, str, str]:
+    r = runner.invoke(app, ["bounds", *POSE, *extra])
+    return r.exit_code, r.stdout, r.stderr
+
+
+@pytest.fixture(scope="module")
+def proved6() -> tuple[dict, dict]:
+    code, out, err = _bounds("--json")
+    assert code == 0, err
+    sampled = json.loads(out)
+    code, out, err = _bounds("--proof", "--time-limit", "20", "--json")
+    # within 20 s the gap target is not met on this box: exit 3 with the valid bounds so far
+    assert code in (0, EXIT_PROOF_INCOMPLETE), err
+    return sampled, json.loads(out)
+
+
+def test_proven_6dof_bounds_enclose_the_sampled_ones(proved6):
+    s, p = proved6
+    assert p["kind"] == "proven" and p["branch"] == BRANCH and p["search_coordinates"] == "joint"
+    assert p["complete"] in (True, False) and ("error" in p) == (not p["complete"])
+    if p["lambda_min"] is not None:  # a partial λ_m that is not > 0 is reported as null
+        assert p["lambda_min"] <= s["lambda_min"]
+    assert p["lambda_max"] >= s["lambda_max"]
+    assert p["phi"] >= s["phi"]
+    assert 0 < p["sigma_min_J"] <= s["sigma_min_J"]
+    # the sampled 6-DOF keys, with the same meaning of ``coordinates``
+    for key in ("lambda_min", "lambda_max", "phi", "sigma_min_J", "branches", "coordinates", "workspace", "notes"):
+        assert key in p
+    assert p["coordinates"] == s["coordinates"]
+    assert p["face_pieces"] > 0 and p["boxes"] > 0
+    assert any("twelve faces" in n for n in p["notes"])
+
+
+def test_proven_6dof_bounds_hold_at_an_independent_dense_sample(arm, proved6):
+    """Poses drawn uniformly in the box, solved by Newton from the branch's centre solution
+    (independent of the search), evaluated with the float model."""
+    _s, p = proved6
+    rng = np.random.default_rng(11)
+    lo = np.array([0.395, -0.005, 0.145, -0.0005, -0.0005, -0.0005])
+    hi = np.array([0.405, 0.005, 0.155, 0.0005, 0.0005, 0.0005])
+    q_c = arm.ik(0.5 * (lo + hi), branch=BRANCH)
+    e_max = 0.005
+    for _ in range(40):
+        x = lo + (hi - lo) * rng.random(6)
+        q = arm.ik(x, branch=BRANCH, q_guess=q_c)
+        st = arm.operational(q)
+        w = np.linalg.eigvalsh(st.B)
+        if p["lambda_min"] is not None:
+            assert p["lambda_min"] <= w[0]
+        assert w[-1] <= p["lambda_max"]
+        assert p["sigma_min_J"] <= st.sigma_min
+        assert e_max * phi_unit(arm.dB_dx(q))[0][0] <= p["phi"]
+
+
+@pytest.mark.parametrize(("extra", "flag"), [
+    (["--orientation-box=-1.2:1.2,-1.2:1.2,-0.01:0.01"], "--orientation-box"),
+    (["--time-limit", "0"], "--time-limit"),
+    (["--tol", "1.5"], "--tol"),
+    (["--max-boxes", "0"], "--max-boxes"),
+    (["--x-inf", "0.4,0,0.15"], "--x-inf"),
+], ids=["phi-beyond-proof-limit", "time-zero", "tol-above-one", "boxes-zero", "x-inf"])
+def test_cli_proof6_bad_input_names_the_flag_and_exits_2(extra, flag):
+    args = [a for a in POSE if not a.startswith("--orientation-box")] if extra[0].startswith("--orientation-box") else POSE
+    r = runner.invoke(app, ["bounds", *args, "--proof", *extra])
+    assert r.exit_code == 2, r.output
+    assert f"{flag}:" in r.stderr, r.stderr
+    assert "Traceback" not in r.output and "COS_THETA_MIN" not in r.stderr
+
+
+def test_cli_proof6_a_singular_pose_box_is_refused_with_the_point(arm):
+    """A pose box round a near-singular wrist of the UR5 (joint 5 at 1 mrad: axes 4 and 6 nearly
+    parallel), R₀ its own orientation, on the branch of that configuration: exit 2 naming the
+    pose and the configuration (the sampled estimate that guides the proof refuses it)."""
+    from lyapforce.plant.operational import _pin
+
+    q = arm.ik(np.array([0.4, 0.0, 0.15, 0.0, 0.0, 0.0]), branch=BRANCH).copy()
+    q[4] = 0.001
+    p, R = arm.pose(q)
+    r0 = np.array(_pin().log3(R))
+    ws = ",".join(f"{v - 0.002}:{v + 0.002}" for v in p)
+    r = runner.invoke(app, ["bounds", "--robot", "ur5", "--dof", "6", "--workspace", ws,
+                            "--reference-orientation", ",".join(f"{v}" for v in r0),
+                            "--orientation-box=-0.002:0.002,-0.002:0.002,-0.002:0.002", "--e-max", "0.001",
+                            "--branch", arm.branch_of(q), "--proof", "--time-limit", "30"])
+    assert r.exit_code == 2, r.output
+    assert "singularity" in r.stderr and "p = (" in r.stderr and "q = (" in r.stderr, r.stderr
+
+
+def test_cli_proof6_completes_on_a_tiny_box_with_a_loose_target():
+    """2 mm cube × ±0.5 mrad, tolerance 90 %: the proof closes (exit 0, ``complete``), and its
+    bounds bracket the sampled ones; λ_M and σ_min(J_x) within a few % (measured 0.5 % and 3 %),
+    Φ only within the loose target (the Frobenius bound of first-order ∂B/∂x enclosures)."""
+    args = ["bounds", "--robot", "ur5", "--dof", "6", "--workspace", "0.399:0.401,-0.001:0.001,0.149:0.151",
+            "--reference-orientation", "3.141592653589793,0,0",
+            "--orientation-box=-0.0005:0.0005,-0.0005:0.0005,-0.0005:0.0005", "--length-scale", "0.1",
+            "--e-max", "0.001", "--branch", BRANCH]
+    r = runner.invoke(app, [*args, "--proof", "--tol", "0.9", "--time-limit", "60", "--json"])
+    assert r.exit_code == 0, r.stderr
+    p = json.loads(r.stdout)
+    assert p["complete"] is True and p["lambda_min_bounded"] is True
+    assert max(p["gap_lambda_min"], p["gap_lambda_max"], p["gap_phi"]) <= 0.9
+    assert p["sampled_lambda_min"] >= p["lambda_min"] > 0
+    assert p["sampled_lambda_max"] <= p["lambda_max"] <= 1.05 * p["sampled_lambda_max"]
+    assert p["sampled_phi"] <= p["phi"]
+    assert 0 < p["sigma_min_J"] <= p["sampled_sigma_min_J"]
+
+
+def test_sylvester_test_and_eigenvalue_bounds_hold_beyond_three_by_three():
+    """Two negative eigenvalues past the third row: the first two leading minors and the full
+    determinant are positive (the three the 3×3 test checked), the matrix is not definite."""
+    from flint import arb_mat
+
+    from lyapforce.plant.intervals import _eig_bounds, _eig_bounds_mv, _pd
+
+    A = [[arb(float(v)) for v in row] for row in np.diag([1.0, 1.0, -1.0, -1.0, 1.0, 1.0])]
+    assert not _pd(A)
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        G = rng.normal(size=(6, 6))
+        S = G @ G.T - 3.0 * np.eye(6)
+        w = np.linalg.eigvalsh(S)
+        B = arb_mat(S.tolist())
+        lo, hi = _eig_bounds(B)
+        assert lo <= w[0] and w[-1] <= hi
+        lo2, hi2 = _eig_bounds_mv(B, B, [], [])
+        assert lo2 <= w[0] and w[-1] <= hi2
+        assert _pd([[arb(float(v)) for v in row] for row in (S - (w[0] - 1e-6) * np.eye(6))])
