@@ -2,19 +2,19 @@
 
 :func:`job_document` turns a :class:`lyapforce.job.JobResult` into the document written
 beside the HTML and PDF reports; :func:`job_document_schema` derives its schema from the
-result types, and :func:`write_document_schema` writes it to :data:`SCHEMA_PATH` (shipped
+result types (with :mod:`lyapforce.export.schema`, the machinery every shipped schema uses), and :func:`write_document_schema` writes it to :data:`SCHEMA_PATH` (shipped
 in ``lyapforce/data``).
 """
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Any
 
 from lyapforce.analysis.conditions import ConditionResult, Margins
 from lyapforce.analysis.linear import LinearizedVerdict
 from lyapforce.analysis.stiffness import SampledStiffnessLimit
+from lyapforce.export.schema import DRAFT, NUMBER, dataclass_schema, obj, scope_schema
 from lyapforce.job import JobResult, envelope_scope_text, simulation_scope
 from lyapforce.plant.bounds import BoundsResult, six_dof_document
 from lyapforce.simulation.approach import ApproachCheck, ApproachLimit
@@ -194,71 +194,6 @@ def job_document(job: JobResult) -> dict[str, Any]:
     return to_dict(doc)
 
 
-def _type_schema(tp: Any) -> dict[str, Any]:
-    """JSON Schema of one annotated field type (the subset the job's documents use)."""
-    import types
-    import typing
-
-    origin = typing.get_origin(tp)
-    if origin in (typing.Union, types.UnionType):
-        args = [a for a in typing.get_args(tp) if a is not type(None)]
-        if len(args) > 1:  # one of several shapes (e.g. a point of 3 or of 6 coordinates)
-            options = [_type_schema(a) for a in args]
-            if all(options):
-                nullable = len(args) < len(typing.get_args(tp))
-                return {"anyOf": options + ([{"type": "null"}] if nullable else [])}
-            return {}
-        inner = _type_schema(args[0])
-        if "type" in inner:
-            t = inner["type"]
-            types_ = [*(t if isinstance(t, list) else [t])]
-            inner = {**inner, "type": types_ if "null" in types_ else [*types_, "null"]}
-        return inner
-    if isinstance(tp, type) and issubclass(tp, bool):
-        return {"type": "boolean"}
-    if isinstance(tp, type) and issubclass(tp, str):
-        return {"type": "string"}
-    if isinstance(tp, type) and issubclass(tp, int):
-        return {"type": "integer"}
-    if tp is float:
-        return {"type": ["number", "null"]}  # non-finite floats are written as null
-    if origin in (tuple, list) or tp in (tuple, list):
-        # tuple[X, ...] and list[X]: items X; tuple[X, Y, Z]: exactly those items
-        args = typing.get_args(tp)
-        if len(args) == 2 and args[1] is Ellipsis or origin is list and len(args) == 1:
-            item = _type_schema(args[0])
-            return {"type": "array", "items": item} if item else {"type": "array"}
-        if args:
-            return {"type": "array", "prefixItems": [_type_schema(a) for a in args],
-                    "minItems": len(args), "maxItems": len(args)}
-        return {"type": "array"}
-    if dataclasses.is_dataclass(tp):
-        return _dataclass_schema(tp)
-    return {}
-
-
-def _dataclass_schema(cls: type) -> dict[str, Any]:
-    """JSON Schema of ``to_dict`` of a dataclass: typed from the annotations, every field required
-    but those ``to_dict`` leaves out while None (:data:`lyapforce.spec.OMIT_NONE`)."""
-    import typing
-
-    from lyapforce.spec import OMIT_NONE
-
-    hints = typing.get_type_hints(cls)
-    fields = dataclasses.fields(cls)
-    props = {f.name: _type_schema(hints[f.name]) for f in fields}
-    required = sorted(f.name for f in fields if not f.metadata.get(OMIT_NONE))
-    return {"type": "object", "properties": props, "required": required}
-
-
-def _with_scope(schema: dict[str, Any], scope: dict[str, Any] | None, **extra: Any) -> dict[str, Any]:
-    """``schema`` (an object) with a required ``scope`` (when given) and further properties."""
-    props = dict(schema["properties"], **extra)
-    if scope is not None:
-        props["scope"] = scope
-    return {"type": "object", "properties": props, "required": sorted(props)}
-
-
 def job_document_schema() -> dict[str, Any]:
     """The JSON Schema (draft 2020-12) of :func:`job_document`, generated from the result types.
 
@@ -268,27 +203,16 @@ def job_document_schema() -> dict[str, Any]:
     -------
     dict
     """
-    num = {"type": ["number", "null"]}
-    scope = _dataclass_schema(Scope)
-    scope["properties"].update(
-        group={"enum": ["theorem", "linearised", "simulation"]},
-        covers_robot={"type": "boolean"},
-        bounds_proven={"type": ["boolean", "null"]},
-        text={"type": "string"},
-    )
-    scope["required"] = sorted(scope["properties"])
-
-    def obj(props: dict[str, Any]) -> dict[str, Any]:
-        return {"type": "object", "properties": props, "required": sorted(props)}
-
+    num = NUMBER
+    scope = scope_schema()
     run = obj({
         "scenario": {"type": "string"}, "controller": {"type": "string"},
         "converged": {"type": "boolean"}, "lost_contact": {"type": "boolean"},
-        "metrics": _dataclass_schema(SimulationMetrics), "scope": scope,
+        "metrics": dataclass_schema(SimulationMetrics), "scope": scope,
         "branch": {"type": ["string", "null"]},
-        "six_dof": {"anyOf": [_dataclass_schema(Arm6Summary), {"type": "null"}]},
+        "six_dof": {"anyOf": [dataclass_schema(Arm6Summary), {"type": "null"}]},
     })
-    campaign = obj({"summary": {"anyOf": [_dataclass_schema(CampaignSummary), _dataclass_schema(Campaign6Summary)]},
+    campaign = obj({"summary": {"anyOf": [dataclass_schema(CampaignSummary), dataclass_schema(Campaign6Summary)]},
                     "peak_force": num, "scope": scope, "branch": {"type": ["string", "null"]}})
     linearised = obj({
         "exact_region": obj({
@@ -296,7 +220,7 @@ def job_document_schema() -> dict[str, Any]:
             "certified_count": {"type": "integer"}, "certified_share": num,
             "certified_linear_share": num, "certified_unstable": {"type": "integer"}, "scope": scope,
         }),
-        "eigenvalue_verdict": _with_scope(_dataclass_schema(LinearizedVerdict), scope),
+        "eigenvalue_verdict": obj({**dataclass_schema(LinearizedVerdict)["properties"], "scope": scope}),
         "polytopic": obj({
             "feasible": {"type": ["boolean", "null"]}, "decay_rate": num,
             "vertices": {"type": ["string", "null"]}, "status": {"type": ["string", "null"]},
@@ -314,9 +238,9 @@ def job_document_schema() -> dict[str, Any]:
         "k_max_continuous": num, "k_max_sampled": num, "approach_speed_max": num,
         "summary": {"type": "string"}, "sample_period": num,
         "digital_loop": {"type": ["object", "null"]},
-        "k_max_sampled_detail": _dataclass_schema(SampledStiffnessLimit),
-        "approach": _dataclass_schema(ApproachLimit),
-        "checks": {"type": "array", "items": _dataclass_schema(ApproachCheck)},
+        "k_max_sampled_detail": dataclass_schema(SampledStiffnessLimit),
+        "approach": dataclass_schema(ApproachLimit),
+        "checks": {"type": "array", "items": dataclass_schema(ApproachCheck)},
         "notes": {"type": "array", "items": {"type": "string"}}, "scope": scope,
     })
     schema = obj({
@@ -329,18 +253,18 @@ def job_document_schema() -> dict[str, Any]:
         "command": {"type": "string"},
         "created": {"type": "string"},
         "quick": {"type": "boolean"},
-        "bounds": _dataclass_schema(BoundsResult),
-        "gains": _dataclass_schema(Gains),
+        "bounds": dataclass_schema(BoundsResult),
+        "gains": dataclass_schema(Gains),
         "gain_source": {"enum": [str(v) for v in GainSource]},
         "rho": num,
         "rho_interval": {"anyOf": [{"type": "array", "items": num, "minItems": 2, "maxItems": 2},
                                    {"type": "null"}]},
         "verdict": obj({"certified": {"type": "boolean"},
                         "verdict": {"enum": [str(v) for v in Verdict]}, "scope": scope}),
-        "conditions": {"type": "object", "additionalProperties": _dataclass_schema(ConditionResult)},
-        "margins": _with_scope(_dataclass_schema(Margins), None, robustness_min=num, force_rate=num,
-                               force_rate_max=num, decay_rate=num,
-                               decay_rate_samples={"type": ["integer", "null"]}),
+        "conditions": {"type": "object", "additionalProperties": dataclass_schema(ConditionResult)},
+        "margins": obj({**dataclass_schema(Margins)["properties"], "robustness_min": num, "force_rate": num,
+                        "force_rate_max": num, "decay_rate": num,
+                        "decay_rate_samples": {"type": ["integer", "null"]}}),
         "certificate": obj({"verified": {"type": "boolean"},
                             "failures": {"type": "array", "items": {"type": "string"}}}),
         "simulations": {"type": "array", "items": run},
@@ -352,7 +276,7 @@ def job_document_schema() -> dict[str, Any]:
         "notes": {"type": "array", "items": {"type": "string"}},
     })
     return {
-        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "$schema": DRAFT,
         "title": "lyapforce job result (report.json)",
         "description": "Written by `lyapforce tune --report DIR` as DIR/report.json; generated by "
         "lyapforce.export.report_json.job_document_schema. Forces in N, lengths in m, inertias in kg, rates in "
