@@ -31,7 +31,6 @@ from lyapforce.errors import (
     SpecError,
     interrupted,
 )
-from lyapforce.export.design_json import design_json
 from lyapforce.runtime import interrupt as _interrupt
 from lyapforce.runtime.io import OutputError, missing_folder
 from lyapforce.runtime.numfmt import fmt, fmt_interval
@@ -50,7 +49,7 @@ __all__ = [
     "guarded", "emit_json", "fail", "load_problem_arg", "output_path", "USAGE_ERROR", "INTERRUPTED",
     "BROKEN_PIPE", "num", "ProblemArg", "GivenGainsProblemArg", "KpOpt", "KdOpt", "KfOpt", "KiOpt", "LambdaMaxOpt", "PhiOpt",
     "LambdaMinOpt", "KMinOpt", "KMaxOpt", "JsonFlag", "QuietFlag", "IntegralOpt", "IntegralLimitOpt",
-    "ContactThresholdOpt", "INTEGRAL_HELP", "Overrides", "override_flags", "design_json", "stage", "gains_text", "design_gains_text", "rows_text", "solver_lines",
+    "ContactThresholdOpt", "INTEGRAL_HELP", "Overrides", "override_flags", "stage", "gains_text", "design_gains_text", "rows_text", "solver_lines",
     "bounds_text", "coverage_text", "rho_window_text", "robustness_rho", "robustness_text", "GAIN_TEXT",
     "CONTROLLER_FLAGS", "controller_flag_error", "FLAG_FIELDS", "flag_for",
 ]

@@ -37,6 +37,7 @@ import typer
 from lyapforce.catalogue import builtin_names
 from lyapforce.cli._common import emit_json, fail, flag_group, guarded, with_flag_groups
 from lyapforce.errors import ProofBudgetError, SingularWorkspaceError, SpecError
+from lyapforce.export.design_json import proven_bounds_document
 from lyapforce.plant.bounds import DEFAULT_SAMPLES, compute_bounds
 from lyapforce.plant.robots import (
     ARM_BRANCHES,
@@ -480,18 +481,14 @@ def _prove(
     except ProofBudgetError as exc:
         # Valid proven bounds, looser than asked: reported as such, never as a full proof.
         if as_json and exc.partial is not None:
-            doc = exc.partial.document()
-            doc.update(complete=False, error=str(exc))
-            emit_json(doc)
+            emit_json(proven_bounds_document(exc.partial, complete=False, error=str(exc)))
         from lyapforce.plant.proof import BUDGET_HINT
 
         text = str(exc).replace(BUDGET_HINT, "raise --time-limit or --max-boxes, loosen --tol, or shrink the box")
         fail(text, EXIT_PROOF_INCOMPLETE)
         return
     if as_json:
-        doc = result.document()
-        doc["complete"] = True
-        emit_json(doc)
+        emit_json(proven_bounds_document(result, complete=True))
     else:
         typer.echo(result.summary())
 

@@ -19,7 +19,6 @@ from lyapforce.cli._common import (
     ProblemArg,
     QuietFlag,
     design_gains_text,
-    design_json,
     emit_json,
     fail,
     flag_group,
@@ -32,8 +31,8 @@ from lyapforce.cli._common import (
     with_flag_groups,
 )
 from lyapforce.cli._shared import force_text, length_text, resolve_gains, simulated_problem
+from lyapforce.export.design_json import campaign_document
 from lyapforce.runtime.limits import WORKERS_PER_CPU
-from lyapforce.spec import to_dict
 from lyapforce.status import Controller, Scenario
 
 __all__ = ["register", "campaign_command", "print_campaign", "print_campaign6"]
@@ -179,8 +178,7 @@ def campaign_command(
 
         plot_campaign(res, plot)
     if json_out:
-        out = {**design_json(choice), **to_dict(res)}  # the result's own keys win
-        emit_json(out)
+        emit_json(campaign_document(choice, res))
         return
     print_campaign(res, choice)
 
@@ -217,7 +215,7 @@ def _campaign_six_dof(prob: Any, flags: Overrides, campaign: CampaignFlags, json
                         workers=campaign.workers, seed=campaign.seed, duration=campaign.duration,
                         show_progress=show)
     if json_out:
-        emit_json({**design_json(choice), **to_dict(res)})  # the result's own keys win
+        emit_json(campaign_document(choice, res))
         return
     print_campaign6(res, choice)
     if choice.note:

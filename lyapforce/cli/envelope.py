@@ -32,6 +32,7 @@ from lyapforce.cli._common import (
     six_dof_line,
 )
 from lyapforce.cli._shared import controller_overrides, resolve_gains
+from lyapforce.export.design_json import envelope_document
 
 __all__ = ["register", "envelope_command"]
 
@@ -74,15 +75,7 @@ def envelope_command(
 
         plot_envelope(env, plot)
     if json_out:
-        out = env.to_dict()
-        out["gain_source"] = choice.source
-        out["certified"] = choice.certified
-        coords = getattr(choice.bounds.result, "coordinates", None)
-        if coords is not None:
-            from lyapforce.plant.bounds import six_dof_document
-
-            out["six_dof"] = six_dof_document(coords, choice.gains.kp)
-        emit_json(out)
+        emit_json(envelope_document(env, choice))
         return
     a = env.approach
     ks = env.k_max_sampled

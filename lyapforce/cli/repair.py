@@ -29,10 +29,10 @@ from lyapforce.cli._common import (
     solver_lines,
 )
 from lyapforce.errors import SolverInaccurateWarning
+from lyapforce.export.design_json import repair_document
 from lyapforce.gains.synthesis import REPAIR_DISTANCE, RepairResult, repair
 from lyapforce.gains.workflow import problem_bounds
 from lyapforce.presentation.format import prose
-from lyapforce.spec import to_dict
 from lyapforce.status import BoundsKind
 
 __all__ = ["register", "render_repair", "repair_command"]
@@ -128,14 +128,7 @@ def repair_command(
         res = repair(gains, bounds, limits, robustness=1.0 if robustness is None else robustness,
                      stiffness=stiffness, norm=norm)
     if as_json:
-        doc = to_dict(res)
-        doc["distance_definition"] = REPAIR_DISTANCE
-        doc["bounds"] = {**to_dict(bounds), "kind": str(kind)}  # as check --json and tune --json
-        line = "" if pb is None else six_dof_line(pb.result, res.gains.kp)
-        if line:  # 6-DOF: the coordinates the bounds (and so the repaired gains) are in
-            doc["bounds"]["coordinates"] = pb.result.coordinates  # type: ignore[union-attr]
-            doc["coordinates_text"] = line
-        emit_json(doc)
+        emit_json(repair_document(res, bounds, kind, pb))
     else:
         typer.echo(render_repair(res, kind))
         line = "" if pb is None else six_dof_line(pb.result, res.gains.kp)

@@ -22,7 +22,6 @@ from lyapforce.cli._common import (
     ProblemArg,
     QuietFlag,
     design_gains_text,
-    design_json,
     emit_json,
     flag_group,
     guarded,
@@ -40,6 +39,7 @@ from lyapforce.cli._shared import (
     resolve_gains,
     simulated_problem,
 )
+from lyapforce.export.design_json import simulation_document
 from lyapforce.runtime.numfmt import fmt_vec
 from lyapforce.spec import Problem
 from lyapforce.status import Controller, Scenario
@@ -293,10 +293,7 @@ def simulate_command(
 
         plot_simulation(res, plot)
     if json_out:
-        out = {**design_json(choice), **res.to_dict()}  # the result's own keys win
-        if choice.note:
-            out["note"] = choice.note
-        emit_json(out)
+        emit_json(simulation_document(choice, res))
         return
     loop_text = None
     T_run = T if sample_period is None else sample_period
@@ -381,10 +378,7 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: 
                     run.plot)
     line = six_dof_line(choice.bounds.result, choice.gains.kp)
     if json_out:
-        out = {**design_json(choice), **res.to_dict(), "coordinates_text": line}
-        if choice.note:
-            out["note"] = choice.note
-        emit_json(out)
+        emit_json(simulation_document(choice, res))
         return
     s = res.summary
     typer.echo("\n".join([

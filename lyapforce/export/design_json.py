@@ -1,10 +1,13 @@
 """The JSON documents of the commands' ``--json`` outputs, built from a design.
 
 The provenance keys every command shares (:func:`design_json`, with :func:`bounds_json`),
-``lyapforce tune --json``'s own document (:func:`tune_json`, :func:`requirement_json`) and
-``lyapforce check --json``'s (:func:`check_document`). The
-CLI only prints them; the documents are decided here, beside ``report.json``
-(:mod:`lyapforce.export.report_json`).
+``lyapforce tune --json``'s own document (:func:`tune_json`, :func:`requirement_json`),
+``lyapforce check --json``'s (:func:`check_document`), ``repair``'s (:func:`repair_document`),
+``envelope``'s (:func:`envelope_document`), ``simulate``'s (:func:`simulation_document`),
+``campaign``'s (:func:`campaign_document`) and ``bounds --proof``'s
+(:func:`proven_bounds_document`). The CLI only prints them; the documents are decided here,
+beside ``report.json`` (:mod:`lyapforce.export.report_json`), and their JSON Schemas are in
+:mod:`lyapforce.export.command_schemas`.
 """
 
 from __future__ import annotations
@@ -14,7 +17,8 @@ from typing import Any
 from lyapforce.spec import to_dict
 from lyapforce.status import LINEAR_SEARCH_ANY_SPD
 
-__all__ = ["design_json", "bounds_json", "requirement_json", "tune_json", "check_document"]
+__all__ = ["design_json", "bounds_json", "requirement_json", "tune_json", "check_document", "repair_document",
+           "envelope_document", "simulation_document", "campaign_document", "proven_bounds_document"]
 
 
 def design_json(run: Any) -> dict[str, Any]:
@@ -218,4 +222,145 @@ def check_document(res: Any, kind: Any, pb: Any = None, lin: Any = None, *,
     doc["linearized_scope"] = None if lin is None else LINEAR_SEARCH_ANY_SPD.document()
     if not res.certified:
         doc["repair_command"] = repair_command
+    return doc
+
+
+def repair_document(res: Any, bounds: Any, kind: Any, pb: Any = None) -> dict:
+    """The JSON document of ``lyapforce repair --json``.
+
+    The fields of the :class:`~lyapforce.gains.synthesis.RepairResult`, then
+    ``distance_definition`` (how the distance is measured) and ``bounds`` (the bounds certified
+    against, with their ``kind``, as ``check --json`` and ``tune --json``); for a 6-DOF problem
+    ``bounds.coordinates`` and ``coordinates_text``, the coordinates the repaired gains are in.
+
+    Parameters
+    ----------
+    res : RepairResult
+        :func:`lyapforce.gains.synthesis.repair`.
+    bounds : PlantBounds
+        The bounds certified against.
+    kind : BoundsKind
+        How they were obtained.
+    pb : ProblemBounds, optional
+        The problem's bounds (None: bounds given by flags).
+
+    Returns
+    -------
+    dict
+    """
+    from lyapforce.gains.synthesis import REPAIR_DISTANCE
+    from lyapforce.plant.bounds import six_dof_text
+
+    doc = to_dict(res)
+    doc["distance_definition"] = REPAIR_DISTANCE
+    doc["bounds"] = {**to_dict(bounds), "kind": str(kind)}  # as check --json and tune --json
+    coords = None if pb is None else getattr(pb.result, "coordinates", None)
+    if coords is not None:  # 6-DOF: the coordinates the bounds (and so the repaired gains) are in
+        doc["bounds"]["coordinates"] = coords
+        doc["coordinates_text"] = six_dof_text(coords, res.gains.kp)
+    return doc
+
+
+def envelope_document(env: Any, choice: Any) -> dict:
+    """The JSON document of ``lyapforce envelope --json``.
+
+    :meth:`lyapforce.gains.envelope.Envelope.to_dict` (the three numbers first, then the
+    details), then ``gain_source`` and ``certified`` of the gains, and ``six_dof`` for a 6-DOF
+    problem (coordinates, L, R₀, k_P·L² in N·m/rad).
+
+    Parameters
+    ----------
+    env : Envelope
+        :func:`lyapforce.gains.envelope.envelope`.
+    choice : Design
+        Where the gains came from.
+
+    Returns
+    -------
+    dict
+    """
+    out = env.to_dict()
+    out["gain_source"] = choice.source
+    out["certified"] = choice.certified
+    out.update(_six_dof_json(choice.bounds, choice.gains.kp))
+    return out
+
+
+def simulation_document(choice: Any, res: Any) -> dict:
+    """The JSON document of ``lyapforce simulate --json``.
+
+    The keys of :func:`design_json`, then the run's own (its keys win):
+    :meth:`lyapforce.simulation.simulate.SimulationResult.to_dict` (the settings and
+    ``metrics``) or, for a 6-DOF problem, :meth:`lyapforce.simulation.arm6.Arm6Result.to_dict`
+    (``summary`` and ``dof``) with ``coordinates_text``; ``note`` when the design has one.
+
+    Parameters
+    ----------
+    choice : Design
+        Where the gains came from.
+    res : SimulationResult or Arm6Result
+        The run.
+
+    Returns
+    -------
+    dict
+    """
+    run = res.to_dict()
+    out = {**design_json(choice), **run}  # the result's own keys win
+    if run.get("dof") == 6:  # the 6-joint run: the coordinates its x = (p, L·φ) is in
+        from lyapforce.plant.bounds import six_dof_text
+
+        coords = getattr(choice.bounds.result, "coordinates", None)
+        out["coordinates_text"] = "" if coords is None else six_dof_text(coords, choice.gains.kp)
+    if choice.note:
+        out["note"] = choice.note
+    return out
+
+
+def campaign_document(choice: Any, res: Any) -> dict:
+    """The JSON document of ``lyapforce campaign --json``.
+
+    The keys of :func:`design_json`, then the fields of the
+    :class:`~lyapforce.simulation.campaign.CampaignResult` (or, for a 6-DOF problem, the
+    :class:`~lyapforce.simulation.campaign6.Campaign6Result`): settings, every run, the summary
+    (the result's keys win).
+
+    Parameters
+    ----------
+    choice : Design
+        Where the gains came from.
+    res : CampaignResult or Campaign6Result
+        The campaign.
+
+    Returns
+    -------
+    dict
+    """
+    return {**design_json(choice), **to_dict(res)}
+
+
+def proven_bounds_document(result: Any, *, complete: bool, error: str | None = None) -> dict:
+    """The JSON document of ``lyapforce bounds --proof --json``.
+
+    :meth:`lyapforce.plant.proof.ProvenBounds.document`, then ``complete`` (whether the gap
+    target was met within the budget) and, for a proof that ran out of budget, ``error`` (why;
+    the bounds are then valid but looser than asked).
+
+    Parameters
+    ----------
+    result : ProvenBounds
+        The proven bounds (the best so far when not complete).
+    complete : bool
+        Whether the proof met its gap target.
+    error : str, optional
+        The budget error's message (an incomplete proof).
+
+    Returns
+    -------
+    dict
+    """
+    doc = result.document()
+    doc["complete"] = complete
+    if error is not None:
+        doc["error"] = error
     return doc
