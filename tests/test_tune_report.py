@@ -64,7 +64,7 @@ def test_report_json_is_the_job_result_and_matches_the_shipped_schema(tmp_path):
     shipped = json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))
     assert shipped == json.loads(json.dumps(job_document_schema(), ensure_ascii=False)), (
         "lyapforce/data/report.schema.json is stale: run "
-        "`python -c 'from lyapforce.job import write_document_schema; write_document_schema()'`"
+        "`python -c 'from lyapforce.export.report_json import write_document_schema; write_document_schema()'`"
     )
     jsonschema.Draft202012Validator.check_schema(shipped)
     run = design(load_problem(POINT), show_progress=False)

@@ -3,7 +3,8 @@
 Each exporter turns a :class:`lyapforce.export.controller.ControllerExport` into the files of
 one format (``{file name: text}``); ``lyapforce export --format NAME`` looks the name up here and
 nowhere else. :data:`DOCUMENTS` lists this layer's other machine-readable documents
-(``report.json``, written by ``tune --report`` and ``report``), each with its schema.
+(``report.json``, written by ``tune --report`` and ``report``; each command's ``--json``
+output, :mod:`lyapforce.export.command_schemas`), each with its schema.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from lyapforce.errors import SpecError
-from lyapforce.export import c_header, parameters, python_module, vendors
+from lyapforce.export import c_header, command_schemas, parameters, python_module, vendors
 from lyapforce.export.controller import ControllerExport
 
 __all__ = ["Exporter", "EXPORTERS", "Document", "DOCUMENTS", "exporter", "export_files"]
@@ -65,7 +66,19 @@ class Exporter:
 
 @dataclass(frozen=True)
 class Document:
-    """A machine-readable document of the export layer that is not a controller export."""
+    """A machine-readable document of the export layer that is not a controller export.
+
+    Attributes
+    ----------
+    name : str
+        The document as a user meets it (a file name, or the command that prints it).
+    module : str
+        The module that builds its schema.
+    schema : Path
+        The shipped JSON Schema.
+    description : str
+        What the document is.
+    """
 
     name: str
     module: str
@@ -104,6 +117,9 @@ DOCUMENTS: dict[str, Document] = {
                             "the main job's machine-readable result (tune --report, report)"),
     "parameters": Document("lyapforce_parameters.json/.yaml", "lyapforce.export.parameters",
                            parameters.SCHEMA_PATH, "an exported controller's parameter set"),
+    **{f"{name} --json": Document(f"lyapforce {name} --json", "lyapforce.export.command_schemas",
+                                  command_schemas.schema_path(name), what)
+       for name, (_, what) in command_schemas.COMMANDS.items()},
 }
 
 

@@ -14,7 +14,15 @@ from typing import Any
 from lyapforce.analysis.conditions import ConditionResult, Margins
 from lyapforce.analysis.linear import LinearizedVerdict
 from lyapforce.analysis.stiffness import SampledStiffnessLimit
-from lyapforce.export.schema import DRAFT, NUMBER, dataclass_schema, obj, scope_schema
+from lyapforce.export.schema import (
+    DRAFT,
+    NUMBER,
+    dataclass_schema,
+    nullable,
+    obj,
+    scope_schema,
+    six_dof_schema,
+)
 from lyapforce.job import JobResult, envelope_scope_text, simulation_scope
 from lyapforce.plant.bounds import BoundsResult, six_dof_document
 from lyapforce.simulation.approach import ApproachCheck, ApproachLimit
@@ -246,8 +254,7 @@ def job_document_schema() -> dict[str, Any]:
     schema = obj({
         "schema_version": {"const": DOCUMENT_VERSION},
         "dof": {"enum": [3, 6]},
-        "six_dof": {"anyOf": [{"type": "object", "required": ["text", "length_scale", "reference_orientation"]},
-                              {"type": "null"}]},
+        "six_dof": nullable(six_dof_schema()),
         "problem": {"type": "object"},
         "source": {"type": "string"},
         "command": {"type": "string"},

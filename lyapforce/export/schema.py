@@ -15,7 +15,7 @@ import typing
 from typing import Any
 
 __all__ = ["DRAFT", "NUMBER", "type_schema", "dataclass_schema", "obj", "nullable", "with_properties",
-           "scope_schema"]
+           "scope_schema", "six_dof_schema"]
 
 #: The JSON Schema dialect of every shipped schema.
 DRAFT = "https://json-schema.org/draft/2020-12/schema"
@@ -75,6 +75,10 @@ def type_schema(tp: Any) -> dict[str, Any]:
     return {}
 
 
+#: The dataclasses whose schema is being built (a recursive field stops at the type itself).
+_OPEN: list[type] = []
+
+
 def dataclass_schema(cls: type) -> dict[str, Any]:
     """JSON Schema of ``to_dict`` of a dataclass: typed from the annotations, every field required
     but those ``to_dict`` leaves out while None (:data:`lyapforce.spec.OMIT_NONE`).
@@ -90,9 +94,15 @@ def dataclass_schema(cls: type) -> dict[str, Any]:
     """
     from lyapforce.spec import OMIT_NONE
 
-    hints = typing.get_type_hints(cls)
-    fields = dataclasses.fields(cls)
-    props = {f.name: type_schema(hints[f.name]) for f in fields}
+    if cls in _OPEN:  # a field of the type itself (a proof's branches are proofs): any object
+        return {"type": "object"}
+    _OPEN.append(cls)
+    try:
+        hints = typing.get_type_hints(cls)
+        fields = dataclasses.fields(cls)
+        props = {f.name: type_schema(hints[f.name]) for f in fields}
+    finally:
+        _OPEN.pop()
     required = sorted(f.name for f in fields if not f.metadata.get(OMIT_NONE))
     return {"type": "object", "properties": props, "required": required}
 
@@ -171,3 +181,14 @@ def scope_schema(**extra: Any) -> dict[str, Any]:
     )
     scope["required"] = sorted(scope["properties"])
     return scope
+
+
+def six_dof_schema() -> dict[str, Any]:
+    """The ``six_dof`` object of a 6-DOF problem's documents (:func:`lyapforce.plant.bounds.six_dof_document`):
+    the coordinates x = (p, L·φ), L, R₀ and the line every 6-DOF output carries.
+
+    Returns
+    -------
+    dict
+    """
+    return {"type": "object", "required": ["text", "length_scale", "reference_orientation"]}

@@ -1,0 +1,161 @@
+"""Every ``--json`` output has a shipped JSON Schema, and what each command prints is valid against it.
+
+The schemas are generated from the result types (:mod:`lyapforce.export.command_schemas`) and
+shipped in ``lyapforce/data/commands``; these tests run each command on cheap inputs (the
+point-mass example, short runs, ``--quiet``), validate what a user reads on stdout, and check
+that a schema refuses a document with a required key removed.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import jsonschema
+import pytest
+import typer
+from typer.testing import CliRunner
+
+from lyapforce.cli import app
+from lyapforce.export.command_schemas import COMMANDS, command_schema, schema_path
+
+ROOT = Path(__file__).resolve().parents[1]
+POINT = str(ROOT / "examples" / "point_mass.toml")
+UR5_6DOF = str(ROOT / "examples" / "ur5_6dof.toml")
+GAINS = ["--kp", "400", "--kd", "60", "--kf", "1", "--ki", "5"]
+GAINS6 = ["--kp", "5000", "--kd", "500", "--kf", "0", "--ki", "4"]
+BOX6 = ["--robot", "ur5", "--dof", "6", "--workspace", "0.38:0.46,-0.05:0.05,0.12:0.18",
+        "--reference-orientation", "3.141592653589793,0,0", "--orientation-box",
+        "-0.05:0.05,-0.05:0.05,-0.05:0.05", "--length-scale", "0.1", "--e-max", "0.02", "--samples", "8",
+        "--no-refine", "--branch", "left_up_noflip"]
+PROOF = ["bounds", "--proof", "--robot", "point", "--workspace", "0.3:0.31,0:0.01,0.1:0.11", "--time-limit", "1"]
+
+runner = CliRunner()
+
+
+def _shipped(command: str) -> dict:
+    return json.loads(schema_path(command).read_text(encoding="utf-8"))
+
+
+def _printed(args: list[str], exit_code: int = 0) -> dict:
+    """The JSON document a user reads on stdout."""
+    r = runner.invoke(app, [*args, "--json"])
+    assert r.exit_code == exit_code, r.output
+    return json.loads(r.stdout)
+
+
+def _valid(doc: dict, command: str) -> None:
+    jsonschema.validate(doc, _shipped(command), cls=jsonschema.Draft202012Validator)
+
+
+def test_every_command_with_json_has_a_schema() -> None:
+    """A command that gains ``--json`` without a schema fails here (and one that loses it too)."""
+    group = typer.main.get_command(app)
+    assert len(group.commands) >= 10  # type: ignore[attr-defined]
+    with_json = {name for name, cmd in group.commands.items()  # type: ignore[attr-defined]
+                 if any("--json" in p.opts for p in cmd.params)}
+    assert with_json == set(COMMANDS)
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_shipped_schema_is_the_generated_one(command: str) -> None:
+    shipped = _shipped(command)
+    assert shipped == json.loads(json.dumps(command_schema(command), ensure_ascii=False)), (
+        f"{schema_path(command).relative_to(ROOT)} is stale: run `python -m lyapforce.export.command_schemas`"
+    )
+    jsonschema.Draft202012Validator.check_schema(shipped)
+    assert shipped["$schema"] == "https://json-schema.org/draft/2020-12/schema"
+    assert shipped["$id"].endswith(f"/commands/{command}.schema.json")
+    assert f"lyapforce {command} --json" in shipped["description"]
+
+
+CASES = {
+    "validate": (["validate", POINT], 0),
+    "derive": (["derive"], 0),
+    "bounds": (["bounds", "--robot", "point", "--samples", "16", "--quiet"], 0),
+    "bounds-6dof": ([*["bounds"], *BOX6, "--quiet"], 0),
+    "bounds-proof": ([*PROOF, "--max-boxes", "20", "--tol", "0.5", "--quiet"], 0),
+    "bounds-proof-incomplete": ([*PROOF, "--max-boxes", "1", "--tol", "0.001", "--quiet"], 3),
+    "check": (["check", POINT, *GAINS], 0),
+    "check-not-certified": (["check", POINT, "--kp", "4000", "--kd", "5", "--kf", "1", "--ki", "5"], 1),
+    "tune": (["tune", POINT, "--quiet"], 0),
+    "repair": (["repair", POINT, "--kp", "4000", "--kd", "5", "--kf", "1", "--ki", "5"], 0),
+    "envelope": (["envelope", POINT, *GAINS, "--no-confirm", "--quiet"], 0),
+    "simulate": (["simulate", POINT, *GAINS, "--duration", "0.2", "--quiet"], 0),
+    "campaign": (["campaign", POINT, *GAINS, "--runs", "2", "--workers", "0", "--duration", "0.2", "--quiet"], 0),
+}
+
+
+@pytest.fixture(scope="module")
+def printed() -> dict[str, dict]:
+    """Each case's document, printed once for the tests below."""
+    return {case: _printed(args, code) for case, (args, code) in CASES.items()}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_printed_document_is_valid_against_its_schema(case: str, printed: dict[str, dict]) -> None:
+    _valid(printed[case], case.split("-")[0])
+
+
+def test_the_cases_print_what_they_are_for(printed: dict[str, dict]) -> None:
+    """The cases cover the documents' shapes: each would pass the test above for the wrong reason otherwise."""
+    assert printed["check"]["certified"] is True and "repair_command" not in printed["check"]
+    assert printed["check-not-certified"]["certified"] is False
+    assert printed["check-not-certified"]["repair_command"].startswith("lyapforce repair")
+    assert printed["bounds-proof"]["complete"] is True and "error" not in printed["bounds-proof"]
+    assert printed["bounds-proof-incomplete"]["complete"] is False and printed["bounds-proof-incomplete"]["error"]
+    assert printed["bounds-6dof"]["coordinates"] is not None and printed["bounds"]["coordinates"] is None
+    assert printed["simulate"]["metrics"] and len(printed["campaign"]["runs"]) == 2
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_schema_refuses_a_document_without_a_required_key(case: str, printed: dict[str, dict]) -> None:
+    doc, command = printed[case], case.split("-")[0]
+    schema = _shipped(command)
+    branches = schema.get("anyOf", [schema])
+    required = set.intersection(*(set(b["required"]) for b in branches))
+    for key in sorted(required)[:3]:
+        bad = {k: v for k, v in doc.items() if k != key}
+        with pytest.raises(jsonschema.ValidationError):
+            _valid(bad, command)
+    bad = {k: v for k, v in doc.items() if k != "certified"} if "certified" in doc else None
+    if bad is not None:
+        with pytest.raises(jsonschema.ValidationError):
+            _valid(bad, command)
+
+
+def test_schema_refuses_a_wrong_type_and_the_conditional_keys(printed: dict[str, dict]) -> None:
+    """A wrong type is refused, and so are the keys a state requires: a failed check without its
+    repair command, an incomplete proof without the reason."""
+    with pytest.raises(jsonschema.ValidationError, match="'yes' is not of type 'boolean'"):
+        _valid({**printed["tune"], "certified": "yes"}, "tune")
+    with pytest.raises(jsonschema.ValidationError):  # one of two shapes: neither takes it
+        _valid({**printed["simulate"], "certified": "yes"}, "simulate")
+    failed = {k: v for k, v in printed["check-not-certified"].items() if k != "repair_command"}
+    with pytest.raises(jsonschema.ValidationError, match="repair_command"):
+        _valid(failed, "check")
+    partial = {k: v for k, v in printed["bounds-proof-incomplete"].items() if k != "error"}
+    with pytest.raises(jsonschema.ValidationError):
+        _valid(partial, "bounds")
+    with pytest.raises(jsonschema.ValidationError, match="gains"):
+        _valid({**printed["tune"], "gains": {"kp": 1.0}}, "tune")
+
+
+CASES6 = {
+    "check": ["check", UR5_6DOF, *GAINS6],
+    "repair": ["repair", UR5_6DOF, "--kp", "5000", "--kd", "5", "--kf", "0", "--ki", "4"],
+    "envelope": ["envelope", UR5_6DOF, *GAINS6, "--no-confirm", "--quiet"],
+    "simulate": ["simulate", UR5_6DOF, *GAINS6, "--duration", "0.2", "--quiet"],
+    "campaign": ["campaign", UR5_6DOF, *GAINS6, "--runs", "2", "--workers", "0", "--duration", "0.2", "--quiet"],
+}
+
+
+@pytest.mark.slow  # the example's 6-DOF bounds (about 8 s once, then cached)
+@pytest.mark.parametrize("command", sorted(CASES6))
+def test_six_dof_documents_are_valid_against_the_same_schemas(command: str) -> None:
+    doc = _printed(CASES6[command])
+    _valid(doc, command)
+    six = doc.get("six_dof") or doc["bounds"].get("coordinates")
+    assert six is not None  # the 6-DOF shape, not the 3-coordinate one
+    with pytest.raises(jsonschema.ValidationError):
+        _valid({k: v for k, v in doc.items() if k != "gains"}, command)
