@@ -1128,8 +1128,11 @@ class SimulationSpec:
 
 
 # --------------------------------------------------------------------------- sensor, controller
-class SensorFilter(enum.Enum):
-    """Where the force sensor's low-pass filter acts (``[sensor] filter``)."""
+class SensorFilter(enum.StrEnum):
+    """Where the force sensor's low-pass filter acts (``[sensor] filter``).
+
+    A member equals (and serialises as) its string: ``SensorFilter.ANALOG == "analog"``.
+    """
 
     DIGITAL = "digital"
     ANALOG = "analog"
@@ -1166,7 +1169,7 @@ class SensorSpec:
         Transport delay d of the force signal, whole samples (>= 0).
     noise_std : float
         White measurement noise per component, N (>= 0; simulations only).
-    filter : {"digital", "analog"}
+    filter : SensorFilter
         Where the low-pass filter acts: ``digital`` on the samples (firmware), ``analog`` in
         continuous time on the force before the sampler (hardware).
     """
@@ -1176,7 +1179,7 @@ class SensorSpec:
     damping: float = _within(0.0, exclusive=True, default=0.7071067811865476)
     delay_samples: int = _within(0.0, default=0)
     noise_std: float = _within(0.0, default=0.0)
-    filter: str = "digital"
+    filter: SensorFilter = SensorFilter.DIGITAL
 
     def __post_init__(self) -> None:
         if self.cutoff_hz is not None:
@@ -1194,19 +1197,19 @@ class SensorSpec:
             )
         _set(self, "delay_samples", int(_checked(self, "sensor", "delay_samples")))
         _set(self, "noise_std", _checked(self, "sensor", "noise_std", unit="N"))
-        f = self.filter.value if isinstance(self.filter, SensorFilter) else self.filter
-        if f not in SENSOR_FILTERS:
+        f = self.filter
+        if not isinstance(f, str) or f not in SENSOR_FILTERS:
             raise SpecError(
                 "sensor.filter",
                 f"unknown filter {shown(self.filter)}; choose one of {', '.join(SENSOR_FILTERS)} "
                 "(digital: on the samples; analog: in continuous time before the sampler).",
             )
-        _set(self, "filter", f)
+        _set(self, "filter", SensorFilter(f))
 
     @property
     def analog(self) -> bool:
         """Whether the filter acts in continuous time before the sampler (and there is one)."""
-        return self.cutoff_hz is not None and self.filter == SensorFilter.ANALOG.value
+        return self.cutoff_hz is not None and self.filter == SensorFilter.ANALOG
 
     def check_period(
         self,
@@ -1245,12 +1248,13 @@ class SensorSpec:
             )
 
 
-class IntegralVariant(enum.Enum):
+class IntegralVariant(enum.StrEnum):
     """The force integral of the law (16) in free space (``[controller] integral``).
 
     Defined once: :class:`ControllerSpec` validates against it, the digital loop
     (:class:`lyapforce.analysis.digital_loop.DigitalLoop`), the simulation and the approach
-    runs read it.
+    runs read it. A member equals (and serialises as) its string:
+    ``IntegralVariant.CLAMPED == "clamped"``.
     """
 
     ALWAYS = "always"
@@ -1276,9 +1280,12 @@ class ControllerSpec:
     law (16): the steady state (12)–(13) and the paper's theorem are unchanged. They differ
     in free space only, where ``f = 0`` and the printed integral winds up at ``f_d`` N s per s.
 
+    A variant given as a string is taken as its member (an unknown one is refused naming
+    ``controller.integral``), as ``SensorSpec.filter`` is.
+
     Parameters
     ----------
-    integral : {"always", "in_contact", "clamped"}
+    integral : IntegralVariant
         ``always``: the integral as printed (integrates ``f_d - f`` in free space too);
         ``in_contact``: it integrates only while the measured normal force exceeds
         ``contact_threshold`` (held otherwise); ``clamped``: anti-windup, ``‖∫‖ <= integral_limit``.
@@ -1296,15 +1303,13 @@ class ControllerSpec:
         sample j is applied at t_j) or 1 (applied at t_{j+1}, a one-sample computation delay).
     """
 
-    integral: str = "always"
+    integral: IntegralVariant = IntegralVariant.ALWAYS
     integral_limit: float | None = _within(0.0, exclusive=True, default=None)
     contact_threshold: float | None = _within(0.0, exclusive=True, default=None)
     approach_speed_limit: float | None = _within(0.0, exclusive=True, default=None)
     computation_delay: int = 0
 
     def __post_init__(self) -> None:
-        if isinstance(self.integral, IntegralVariant):
-            _set(self, "integral", self.integral.value)
         cd = self.computation_delay
         if isinstance(cd, bool) or cd not in COMPUTATION_DELAYS:
             raise SpecError(
@@ -1312,17 +1317,18 @@ class ControllerSpec:
                 f"must be 0 or 1 samples (the command of sample j applied at j or j+1), got {shown(cd)}.",
             )
         _set(self, "computation_delay", int(cd))
-        if self.integral not in INTEGRAL_VARIANTS:
+        if not isinstance(self.integral, str) or self.integral not in INTEGRAL_VARIANTS:
             raise SpecError(
                 "controller.integral",
                 f"unknown variant {shown(self.integral)}; choose one of {', '.join(INTEGRAL_VARIANTS)}.",
             )
+        _set(self, "integral", IntegralVariant(self.integral))
         for name, unit in (
             ("integral_limit", "N s"), ("contact_threshold", "N"), ("approach_speed_limit", "m/s")
         ):
             if getattr(self, name) is not None:
                 _set(self, name, _checked(self, "controller", name, unit=unit))
-        if self.integral == "clamped" and self.integral_limit is None:
+        if self.integral == IntegralVariant.CLAMPED and self.integral_limit is None:
             raise SpecError(
                 "controller.integral_limit", "integral = 'clamped' needs a limit > 0, in N s."
             )
@@ -1335,11 +1341,11 @@ class ControllerSpec:
         f_dn : float
             Desired normal force, N.
         """
-        if self.integral == "always":
+        if self.integral == IntegralVariant.ALWAYS:
             return (f"integral as printed in (16): in free space it winds up at f_d = {f_dn:g} N s "
                     "per second.")
         same = "in contact it is the law (16), with the same steady state (12)-(13)"
-        if self.integral == "in_contact":
+        if self.integral == IntegralVariant.IN_CONTACT:
             return (f"integral held while the measured force is at or below "
                     f"{self.threshold(f_dn):g} N (free space); {same}.")
         return (f"integral clamped to |∫| <= {self.integral_limit:g} N s (anti-windup); {same} "
@@ -1564,7 +1570,7 @@ class Problem:
                 "filter, delay or noise model yet); remove the [sensor] table.",
             )
         c = self.controller
-        asked = [k for k, v in (("integral", c.integral != "always"),
+        asked = [k for k, v in (("integral", c.integral != IntegralVariant.ALWAYS),
                                 ("approach_speed_limit", c.approach_speed_limit is not None),
                                 ("computation_delay", bool(c.computation_delay))) if v]
         if asked:
@@ -1599,6 +1605,8 @@ _KIND_OF_ANNOTATION = {
     "int": Kind.INTEGER,
     "str": Kind.TEXT,
     "str | None": Kind.TEXT,
+    "SensorFilter": Kind.TEXT,  # a text field whose values are an enumeration's
+    "IntegralVariant": Kind.TEXT,
     "Vec3": Kind.VEC3,
     "Vec3 | None": Kind.VEC3,
     "Box3 | None": Kind.BOX3,

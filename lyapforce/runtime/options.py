@@ -4,20 +4,55 @@ A function with many settings takes them as one options object (``simulate(probl
 SimulationOptions(...))``) and also accepts any of its fields as keywords, which override the
 object (``simulate(problem, gains, controller="full")``). :func:`merged_options` is the one rule
 for that: the defaults live in the dataclass, an unknown keyword is refused naming the function
-and the settings it has.
+and the settings it has. A switch is typed as its enumeration (:class:`lyapforce.status.Controller`,
+...); :func:`member` takes a given string as its member in an options object's ``__post_init__``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import fields, is_dataclass, replace
+from enum import StrEnum
 from typing import Any, TypeVar
 
 from lyapforce.errors import SpecError
 
-__all__ = ["merged_options"]
+__all__ = ["merged_options", "member"]
 
 O = TypeVar("O")
+E = TypeVar("E", bound=StrEnum)
+
+
+def member(cls: type[E], value: Any, field: str, noun: str, choices: Iterable[E] | None = None) -> E:
+    """``value`` (a member of ``cls``, or its string) as the member of ``cls``.
+
+    Parameters
+    ----------
+    cls : type
+        A str-valued enumeration (:class:`lyapforce.status.Controller`, ...).
+    value : object
+        The setting given.
+    field : str
+        The setting's name, for the error.
+    noun : str
+        What the setting is (``"controller"``), for the error.
+    choices : iterable of members, optional
+        The members admitted here (default: every member of ``cls``).
+
+    Returns
+    -------
+    member of cls
+
+    Raises
+    ------
+    SpecError
+        Naming ``field``, the value and the choices, for a value that is not one of ``choices``.
+    """
+    admitted = tuple(cls) if choices is None else tuple(choices)
+    if not isinstance(value, str) or value not in admitted:
+        given = repr(str(value)) if isinstance(value, str) else repr(value)  # a member as its string
+        raise SpecError(field, f"unknown {noun} {given}; choose one of {', '.join(admitted)}.")
+    return cls(value)
 
 
 def merged_options(cls: type[O], options: O | None, settings: Mapping[str, Any], *, owner: str) -> O:

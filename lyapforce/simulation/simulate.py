@@ -67,9 +67,17 @@ from lyapforce.derivation.results import control_laws
 from lyapforce.errors import LyapforceError, SimulationError, SpecError
 from lyapforce.plant.robots import Robot
 from lyapforce.runtime.limits import check_simulation
-from lyapforce.runtime.options import merged_options
+from lyapforce.runtime.options import member, merged_options
 from lyapforce.simulation.record import RunRecord
-from lyapforce.spec import Gains, Problem, RobotSpec, SensorSpec, check_delay_within_run, to_dict
+from lyapforce.spec import (
+    Gains,
+    IntegralVariant,
+    Problem,
+    RobotSpec,
+    SensorSpec,
+    check_delay_within_run,
+    to_dict,
+)
 from lyapforce.status import Controller, Engine, Scenario
 
 __all__ = [
@@ -275,12 +283,12 @@ class SimulationSummary:
         cache, once per process, is not part of it).
     metrics : SimulationMetrics
         Outcomes.
-    engine : str
+    engine : Engine
         Which loop ran: ``"compiled"`` (:mod:`lyapforce.simulation.fastsim`) or ``"python"``.
     """
 
-    scenario: str
-    controller: str
+    scenario: Scenario
+    controller: Controller
     robot: str
     gains: Gains
     rho: float | None
@@ -299,7 +307,7 @@ class SimulationSummary:
     integrator: str
     wall_time: float
     metrics: SimulationMetrics
-    engine: str = "python"
+    engine: Engine = Engine.PYTHON
 
 
 @dataclass(frozen=True, eq=False)
@@ -435,7 +443,7 @@ class _Setup:
 def _initial_conditions(
     robot: Robot,
     problem: Problem,
-    scenario: str,
+    scenario: Scenario,
     gains: Gains,
     *,
     k: float,
@@ -454,30 +462,30 @@ def _initial_conditions(
     nn = np.outer(n, n)
     on_plane = nn @ x0 + (np.eye(3) - nn) @ x_d  # projection of x_d on the plane
     zero = np.zeros(3)
-    if scenario == "contact":
+    if scenario == Scenario.CONTACT:
         # At rest on the undeformed plane (zero force), off x_d along the plane.
         x_start, integral0, x_d1, t_switch = on_plane + tangential_offset * p1, zero, x_d, 0.0
-    elif scenario == "unplanned":
+    elif scenario == Scenario.UNPLANNED:
         # In free space, start_offset off the plane along -n; x_d lies behind the plane.
         x_start = on_plane - problem.simulation.start_offset * n + tangential_offset * p1
         integral0, x_d1, t_switch = zero, x_d, 0.0
-    elif scenario == "setpoint":
+    elif scenario == Scenario.SETPOINT:
         # At the exact equilibrium (12) with the integral at its equilibrium value, then
         # x_d steps along the plane at a third of the run.
         x_start, _ = equilibrium(n, x0, k, x_d, f_dn)
         integral0 = equilibrium_integral(gains, n=n, x0=x0, k=k, x_d=x_d, f_dn=f_dn)
         x_d1, t_switch = x_d + setpoint_step * p1, duration / 3.0
     else:  # pragma: no cover - validated by the caller
-        raise SpecError("scenario", f"unknown scenario {scenario!r}.")
+        raise SpecError("scenario", f"unknown scenario {str(scenario)!r}.")
     try:
         q0 = np.asarray(robot.ik(x_start, branch=branch, q_guess=q_guess), dtype=float)
     except LyapforceError as exc:
         raise SimulationError(
-            f"cannot place the arm at the start of the {scenario!r} scenario, x = {x_start.round(4).tolist()}: "
+            f"cannot place the arm at the start of the {str(scenario)!r} scenario, x = {x_start.round(4).tolist()}: "
             f"{exc}. Move task.position or environment.point inside the workspace."
         ) from None
     # The approach-speed limit moves x_d from the start (or the old set point) at that speed.
-    ramp_from = x_start if scenario != "setpoint" else x_d
+    ramp_from = x_start if scenario != Scenario.SETPOINT else x_d
     return _Setup(q0, np.zeros(3), integral0, x_d, x_d1, t_switch, ramp_from, approach_speed)
 
 
@@ -529,9 +537,9 @@ class SimulationOptions:
 
     Parameters
     ----------
-    controller : {"paper", "full"}
+    controller : Controller
         The law (16), or full compensation (9)+(11).
-    scenario : {"contact", "unplanned", "setpoint"}
+    scenario : Scenario
         ``"contact"``: from rest on the undeformed plane (zero force), ``tangential_offset``
         m from x_d along the plane; ``"unplanned"``: from rest in free space,
         ``problem.simulation.start_offset`` m off the plane along -n (x_d lies behind
@@ -565,7 +573,7 @@ class SimulationOptions:
         Initial guess for the inverse kinematics of the start.
     compute_lyapunov : bool
         Evaluate V(t) (needs ``rho``).
-    engine : {"auto", "compiled", "python"}
+    engine : Engine
         ``"compiled"``: the numba loop of :mod:`lyapforce.simulation.fastsim` (Pinocchio arms with
         revolute/prismatic joints and the point model; the same trajectories as the Python
         loop to rounding); ``"python"``: the reference loop around the robot's methods;
@@ -578,8 +586,8 @@ class SimulationOptions:
         (12)–(13)); they differ in free space. Non-``always`` variants need T > 0.
     """
 
-    controller: str = "paper"
-    scenario: str = "contact"
+    controller: Controller = Controller.PAPER
+    scenario: Scenario = Scenario.CONTACT
     duration: float | None = None
     sample_period: float | None = None
     step: float | None = None
@@ -591,8 +599,14 @@ class SimulationOptions:
     setpoint_step: float = 0.05
     q_guess: Array | None = None
     compute_lyapunov: bool = True
-    engine: str = "auto"
+    engine: Engine = Engine.AUTO
     controller_spec: Any = None
+
+    def __post_init__(self) -> None:
+        # a switch given as its string is taken as its member; an unknown one is refused by name
+        object.__setattr__(self, "controller", member(Controller, self.controller, "controller", "controller"))
+        object.__setattr__(self, "scenario", member(Scenario, self.scenario, "scenario", "scenario"))
+        object.__setattr__(self, "engine", member(Engine, self.engine, "engine", "engine"))
 
 
 # --------------------------------------------------------------------------- simulate
@@ -648,14 +662,8 @@ def simulate(
     if problem.six_dof:  # [six-dof] hook: the 6-joint arm has its own simulation
         raise SpecError("robot.dof", "this simulation runs the 3-coordinate model; a 6-DOF problem ([robot] dof = 6) "
                                      "is simulated by lyapforce.simulation.arm6.simulate_arm6 (`lyapforce simulate`).")
-    if controller not in CONTROLLERS:
-        raise SpecError("controller", f"unknown controller {controller!r}; choose one of {', '.join(CONTROLLERS)}.")
-    if scenario not in SCENARIOS:
-        raise SpecError("scenario", f"unknown scenario {scenario!r}; choose one of {', '.join(SCENARIOS)}.")
     if integrator not in INTEGRATORS:
         raise SpecError("integrator", f"unknown integrator {integrator!r}; choose one of {', '.join(INTEGRATORS)}.")
-    if engine not in ENGINES:
-        raise SpecError("engine", f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}.")
     if rho is not None and not (math.isfinite(rho) and rho > 0):
         raise SpecError("rho", f"must be a positive number (1/s), got {rho!r}.")
     plan = _validated_timing(problem, duration, sample_period, step, substeps, sensor, controller_spec)
@@ -665,7 +673,7 @@ def simulate(
                      desired_mass=desired_mass)
     law = _make_law(robot, controller, gains, ctx.f_d, ctx.m_d)
     engine = _engine_for(engine, robot)  # both loops run every digital-loop feature: the arm decides
-    if engine == "compiled":  # the kernels' load from numba's cache is not the run's time
+    if engine == Engine.COMPILED:  # the kernels' load from numba's cache is not the run's time
         from lyapforce.simulation.fastsim import ensure_loaded
 
         ensure_loaded(digital=plan.T > 0)
@@ -748,7 +756,7 @@ class _RunContext:
 
 
 def _run_setup(
-    problem: Problem, robot: Robot, gains: Gains, plan: _Timing, *, scenario: str, controller: str,
+    problem: Problem, robot: Robot, gains: Gains, plan: _Timing, *, scenario: Scenario, controller: Controller,
     tangential_offset: float, setpoint_step: float, q_guess: Any, desired_mass: float | None,
 ) -> _RunContext:
     """The run's start configuration, equilibrium and (for ``"full"``) desired mass m_d."""
@@ -767,7 +775,7 @@ def _run_setup(
     )
     x_inf, f_inf = equilibrium(n, x0, k, setup.x_d1, f_dn)
     m_d = None
-    if controller == "full":
+    if controller == Controller.FULL:
         if desired_mass is None:
             Jq = robot.jacobian(setup.q0)
             Jinv = np.linalg.inv(Jq)
@@ -781,11 +789,11 @@ def _run_setup(
 
 def _run(
     robot: Robot, controller: str, gains: Gains, law: Law, ctx: _RunContext, plan: _Timing, *,
-    engine: str, integrator: str,
+    engine: Engine, integrator: str,
 ) -> RunRecord:
     """Step 3 of :func:`simulate`: the run on its engine — compiled core, digital loop or continuous loop."""
     n, x0, k, f_d, x_inf, setup = ctx.n, ctx.x0, ctx.k, ctx.f_d, ctx.x_inf, ctx.setup
-    if engine == "compiled":
+    if engine == Engine.COMPILED:
         return _run_compiled(
             robot, controller, gains, ctx.m_d, setup, n=n, x0=x0, k=k, f_d=f_d, x_inf=x_inf, T=plan.T,
             h=plan.h, substeps=plan.substeps, duration=plan.duration, integrator=integrator,
@@ -818,7 +826,7 @@ def _make_law(robot: Robot, controller: str, gains: Gains, f_d: Array, m_d: floa
     kp, kd, kf, ki = gains.kp, gains.kd, gains.kf, gains.ki
     gravity = robot.gravity
     fd = [float(v) for v in f_d]
-    if controller == "paper":
+    if controller == Controller.PAPER:
         law_16 = laws.paper
 
         def paper(q: Array, qd: Array, x: Array, J: Array, xdot: Array, f: Array, integral: Array,
@@ -964,7 +972,7 @@ def _run_digital(
     Xa: Array | None = None  # analog filter state (continuous, integrated with the plant)
     late = bool(getattr(cspec, "computation_delay", 0)) if cspec is not None else False
     tau_held: Array | None = None
-    variant = "always" if cspec is None else cspec.integral
+    variant = IntegralVariant.ALWAYS if cspec is None else cspec.integral
     limit = None if cspec is None else cspec.integral_limit
     threshold = 0.0 if cspec is None else cspec.threshold(f_dn)
     ramp = setup.ramp_speed is not None
@@ -1023,9 +1031,9 @@ def _run_digital(
             break
         # 5. the digital integral of the force error (rectangle rule, held with the sample; the
         # update is the derivation's), as the variant says
-        if variant == "always":
+        if variant == IntegralVariant.ALWAYS:
             integral = step(T, integral, f_d, fm)
-        elif variant == "in_contact":
+        elif variant == IntegralVariant.IN_CONTACT:
             if float(n @ fm) > threshold:
                 integral = step(T, integral, f_d, fm)
         else:  # clamped: anti-windup, ||integral|| <= limit
@@ -1140,10 +1148,10 @@ def _run_continuous(
     q, qd, integral = setup.q0.copy(), setup.qd0.copy(), setup.integral0.copy()
     rk4 = integrator == "rk4"
     r2, v2max = tol.DIVERGENCE_DISTANCE**2, tol.DIVERGENCE_SPEED**2
-    variant = "always" if cspec is None else cspec.integral
-    gated = variant == "in_contact"
+    variant = IntegralVariant.ALWAYS if cspec is None else cspec.integral
+    gated = variant == IntegralVariant.IN_CONTACT
     threshold = 0.0 if cspec is None else cspec.threshold(f_dn)
-    limit = cspec.integral_limit if variant == "clamped" else None
+    limit = cspec.integral_limit if variant == IntegralVariant.CLAMPED else None
 
     def rate(f: Array) -> Array:
         # the integral's rate: f_d - f; in_contact: 0 while n.f is at or below the threshold
@@ -1188,22 +1196,22 @@ def _run_continuous(
     return rec.finish()
 
 
-def _engine_for(engine: str, robot: Robot) -> str:
+def _engine_for(engine: Engine, robot: Robot) -> Engine:
     """The engine a run uses: ``engine``, or for "auto" the compiled core when it covers
     ``robot`` and its kernels are already compiled (in this process or numba's disk cache):
     a short first run does not pay the one-off compile (see :func:`lyapforce.simulation.fastsim.prepare`)."""
-    if engine == "python":
+    if engine == Engine.PYTHON:
         return engine
     from lyapforce.simulation.fastsim import is_ready, unsupported_reason
 
     reason = unsupported_reason(robot)
-    if reason is None and (engine == "compiled" or is_ready()):
-        return "compiled"
+    if reason is None and (engine == Engine.COMPILED or is_ready()):
+        return Engine.COMPILED
     if reason is None:
-        return "python"
-    if engine == "compiled":
+        return Engine.PYTHON
+    if engine == Engine.COMPILED:
         raise SpecError("engine", f"{reason}; use engine = 'python' (or 'auto').")
-    return "python"
+    return Engine.PYTHON
 
 
 def _run_compiled(
@@ -1221,7 +1229,7 @@ def _run_compiled(
                   f_d=f_d, x_inf=x_inf, integrator=integrator, r2=tol.DIVERGENCE_DISTANCE**2,
                   v2max=tol.DIVERGENCE_SPEED**2)
     ramp = dict(t_switch=setup.t_switch, ramp_from=setup.ramp_from, ramp_speed=setup.ramp_speed)
-    variant = dict(integral="always") if cspec is None else dict(
+    variant = dict(integral=IntegralVariant.ALWAYS) if cspec is None else dict(
         integral=cspec.integral, threshold=cspec.threshold(f_dn),
         integral_limit=float("inf") if cspec.integral_limit is None else cspec.integral_limit)
     if T > 0:
@@ -1364,9 +1372,9 @@ def _operational_inertia(robot: Robot, q: Array, J: Array) -> Array:
 
 def _assemble(
     robot: Robot, problem: Problem, rec: RunRecord, *, gains: Gains, rho: float | None,
-    controller: str, scenario: str, n: Array, x0: Array, k: float, f_dn: float, x_inf: Array,
+    controller: Controller, scenario: Scenario, n: Array, x0: Array, k: float, f_dn: float, x_inf: Array,
     f_inf: Array, T: float, h: float, integrator: str, wall: float, t_event: float,
-    compute_lyapunov: bool, engine: str = "python", t_still: float | None = None,
+    compute_lyapunov: bool, engine: Engine = Engine.PYTHON, t_still: float | None = None,
 ) -> SimulationResult:
     # t_event: the set-point change (the overshoot is measured from it); t_still: when x_d stops
     # moving (the end of a ramp; settling and V(t) are judged from it)
@@ -1391,7 +1399,7 @@ def _assemble(
                  tangential=float(np.linalg.norm((np.eye(3) - nn) @ (x_d[-1] - x[-1]))),
                  reason=reason, divergence_time=rec.t_diverged)
     metrics = run_metrics(t, f @ n, delta, f_dn=f_dn, end=end, t_event=t_event, t_still=t_still,
-                          V=V, proof_may_apply=(T == 0 and controller == "paper"))
+                          V=V, proof_may_apply=(T == 0 and controller == Controller.PAPER))
     env = problem.environment
     summary = SimulationSummary(
         scenario=scenario,
