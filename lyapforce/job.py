@@ -102,7 +102,9 @@ from lyapforce.status import (
     SAMPLED_DATA_ISOTROPIC,
     SIMULATED,
     BoundsKind,
+    Controller,
     EnvelopeStatus,
+    Scenario,
     Scope,
     TimeModel,
     theorem_scope,
@@ -929,7 +931,8 @@ class SideBySide:
 
 #: The runs of stage 5a (scenario, controller); a 6-DOF problem runs the same on the whole
 #: 6-joint arm (:func:`_run_one`).
-_SIMULATED = (("contact", "paper"), ("contact", "full"), ("unplanned", "paper"))
+_SIMULATED = ((Scenario.CONTACT, Controller.PAPER), (Scenario.CONTACT, Controller.FULL),
+              (Scenario.UNPLANNED, Controller.PAPER))
 
 #: Said in a 6-DOF report's "Beyond the paper": which loop its linearised results are of.
 SIX_DOF_BEYOND_NOTE = (
@@ -970,7 +973,7 @@ def _side_by_side(
         sim = sim_problem.simulation
         per_run = (sim.duration if settings.duration is None else settings.duration) / (
             sim.sample_period if sim.sample_period > 0 else DEFAULT_STEP)
-        paper_runs = sum(ct == "paper" for _, ct in _SIMULATED) + settings.campaign_runs
+        paper_runs = sum(ct == Controller.PAPER for _, ct in _SIMULATED) + settings.campaign_runs
         prepare6(sim_problem, made.gains, robot, int(per_run * paper_runs))
     tasks: list[tuple[str, Callable[[list[str]], Any]]] = [
         ("simulations", lambda nt, sc=sc, ct=ct: _run_one(sim_problem, made, settings, robot, sc, ct))
@@ -1166,7 +1169,7 @@ def run_job(
             # Quick runs are previews: too short to settle, so "not converged" says nothing
             # about stability and the stability explanation below would mislead.
             notes.append(QUICK_MODE_NOTE)
-        elif any(r.controller == "full" and not r.converged for r in runs):
+        elif any(r.controller == Controller.FULL and not r.converged for r in runs):
             notes.append(FULL_COMPENSATION_NOTE)
         bar.stage("main job: campaign")
         campaign = _timed(

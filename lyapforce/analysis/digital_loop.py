@@ -118,8 +118,7 @@ class DigitalLoop:
         """
         c = problem.controller
         T = problem.simulation.sample_period if sample_period is None else sample_period
-        return cls(T, problem.sensor if sensor is None else sensor, c.computation_delay,
-                   IntegralVariant(c.integral), c)
+        return cls(T, problem.sensor if sensor is None else sensor, c.computation_delay, c.integral, c)
 
     @classmethod
     def of(cls, sample_period: float, sensor: SensorSpec | None = None,
@@ -154,7 +153,7 @@ class DigitalLoop:
     @property
     def analog_filter(self) -> bool:
         """Whether the force filter acts in continuous time before the sampler."""
-        return self.sensor.cutoff_hz is not None and self.sensor.filter == SensorFilter.ANALOG.value
+        return self.sensor.cutoff_hz is not None and self.sensor.filter == SensorFilter.ANALOG
 
     @property
     def digital_filter(self) -> bool:
@@ -203,7 +202,7 @@ class DigitalLoop:
     def document(self) -> dict[str, Any]:
         """The loop as JSON (for ``--json`` and report.json)."""
         s = self.sensor
-        return {"sample_period": self.sample_period, "filter": s.filter if s.cutoff_hz else None,
+        return {"sample_period": self.sample_period, "filter": s.filter.value if s.cutoff_hz else None,
                 "cutoff_hz": s.cutoff_hz, "filter_order": s.filter_order, "damping": s.damping,
                 "delay_samples": self.delay_samples, "computation_delay": self.computation_delay,
                 "integral": self.integral.value, "description": self.describe()}

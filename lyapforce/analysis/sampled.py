@@ -71,7 +71,7 @@ from lyapforce.analysis.digital_loop import DigitalLoop
 from lyapforce.analysis.scan import SCAN_RATIO, first_loss, scan_method
 from lyapforce.errors import SpecError
 from lyapforce.runtime.options import merged_options
-from lyapforce.spec import Gains, PlantBounds
+from lyapforce.spec import Gains, PlantBounds, SensorFilter
 from lyapforce.tolerances import (
     SAMPLED_BISECTION_RTOL,
     SAMPLED_CLOSED_FORM_RTOL,
@@ -286,7 +286,7 @@ def filter_state_space(sensor: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def _is_analog(sensor: Any) -> bool:
-    return sensor is not None and sensor.cutoff_hz is not None and getattr(sensor, "filter", "digital") == "analog"
+    return sensor is not None and sensor.cutoff_hz is not None and getattr(sensor, "filter", SensorFilter.DIGITAL) == SensorFilter.ANALOG
 
 
 def sensor_chain(sensor: Any, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

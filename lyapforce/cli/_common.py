@@ -36,6 +36,7 @@ from lyapforce.runtime.io import OutputError, missing_folder
 from lyapforce.runtime.numfmt import fmt, fmt_interval
 from lyapforce.spec import (
     Gains,
+    IntegralVariant,
     PlantBounds,
     Problem,
     default_problem,
@@ -448,7 +449,7 @@ def controller_flag_error(exc: SpecError, given: dict[str, Any]) -> SpecError:
     name = exc.field.removeprefix("controller.")
     if name in given and name in CONTROLLER_FLAGS:
         return SpecError(CONTROLLER_FLAGS[name], exc.message)
-    if name == "integral_limit" and given.get("integral") == "clamped":
+    if name == "integral_limit" and given.get("integral") == IntegralVariant.CLAMPED:
         return SpecError("--integral", "clamped needs a limit: give --integral-limit (> 0, in N s), or "
                                        "controller.integral_limit in the problem file.")
     return exc

@@ -190,11 +190,11 @@ def _campaign_six_dof(prob: Any, flags: Overrides, campaign: CampaignFlags, json
     What the 6-joint simulation does not model is refused, naming the flag, before any work.
     """
     refused = []
-    if campaign.scenario not in (None, Scenario.CONTACT.value):
+    if campaign.scenario not in (None, Scenario.CONTACT):
         refused.append(f"--scenario {campaign.scenario}: a 6-DOF campaign runs the {Scenario.CONTACT.value} "
                        f"scenario only (its runs start at rest on the plane); drop it or give "
                        f"--scenario {Scenario.CONTACT.value}")
-    if campaign.controller != Controller.PAPER.value:
+    if campaign.controller != Controller.PAPER:
         refused.append(f"--controller {campaign.controller}: a 6-DOF campaign runs the paper's law (16) only; "
                        f"drop it or give --controller {Controller.PAPER.value}")
     if plot is not None:

@@ -42,7 +42,7 @@ from lyapforce.cli._shared import (
 from lyapforce.export.design_json import simulation_document
 from lyapforce.runtime.numfmt import fmt_vec
 from lyapforce.spec import Problem
-from lyapforce.status import Controller, Scenario
+from lyapforce.status import Controller, Engine, Scenario
 
 __all__ = ["register", "simulate_command", "V_NOT_EVALUATED"]
 
@@ -251,7 +251,7 @@ def simulate_command(
     prob = controller_overrides(flags.load(problem), integral, integral_limit, contact_threshold,
                                 approach_speed_limit)
     if prob.six_dof:  # [six-dof] hook: the whole 6-joint arm (lyapforce.simulation.arm6)
-        given = {f"--scenario {scenario}": scenario not in ("contact", "unplanned"),
+        given = {f"--scenario {scenario}": scenario not in (Scenario.CONTACT, Scenario.UNPLANNED),
                  "--integrator": integrator != "rk4", "--noise": noise is not None,
                  "--cutoff-hz": cutoff_hz is not None, "--filter-order": filter_order is not None,
                  "--delay-samples": delay_samples is not None}
@@ -382,7 +382,7 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: 
         return
     s = res.summary
     typer.echo("\n".join([
-        f"{s.scenario} scenario, {'paper controller (16)' if s.controller == 'paper' else 'full compensation (9)+(11)'}, "
+        f"{s.scenario} scenario, {'paper controller (16)' if s.controller == Controller.PAPER else 'full compensation (9)+(11)'}, "
         f"robot {s.robot} (six joints, branch {s.branch}), "
         f"k = {num(s.stiffness)} N/m, T = {num(s.sample_period)} s (rk4, step {num(s.step)} s)",
         line,
@@ -400,7 +400,7 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: 
             ("diverged", "yes" if s.diverged else "no"),
             ("simulated / wall time", f"{s.duration:.4g} s / {s.wall_time:.3g} s "
                                       f"(real-time factor {s.real_time_factor:.3g}, "
-                                      f"{'the compiled core' if s.engine == 'compiled' else 'the Python loop'})"),
+                                      f"{'the compiled core' if s.engine == Engine.COMPILED else 'the Python loop'})"),
         ]),
     ]))
     if choice.note:

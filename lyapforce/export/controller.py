@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from lyapforce.errors import SpecError
-from lyapforce.spec import INTEGRAL_CODES, Problem, to_dict
+from lyapforce.spec import INTEGRAL_CODES, IntegralVariant, Problem, SensorFilter, to_dict
 from lyapforce.status import SamplePeriodStatus, theorem_scope
 
 # INTEGRAL_CODES (re-exported): each integral variant's code in the exported controllers
@@ -94,7 +94,7 @@ class SensorChain:
     filter_order : int
     damping : float
     delay_samples : int
-    filter : str
+    filter : SensorFilter
         ``"digital"``: the filter runs in the controller (in ``A, B, C, D``); ``"analog"``
         ([digital-loop]): the hardware filters before sampling, the chain holds the delay only.
     """
@@ -108,7 +108,7 @@ class SensorChain:
     filter_order: int
     damping: float
     delay_samples: int
-    filter: str = "digital"
+    filter: SensorFilter = SensorFilter.DIGITAL
 
     @property
     def states(self) -> int:
@@ -132,7 +132,7 @@ class ControllerExport:
         f_d = f_dn n (N), the plane's normal n (into the environment), x_d (m).
     f_dn : float
         Desired normal force, N.
-    integral : str
+    integral : IntegralVariant
         ``always``, ``in_contact`` or ``clamped``.
     integral_limit, contact_threshold : float
         N s (0 when not clamped) and N (the ``in_contact`` threshold).
@@ -175,7 +175,7 @@ class ControllerExport:
     normal: tuple[float, ...]
     x_target: tuple[float, ...]
     f_dn: float
-    integral: str
+    integral: IntegralVariant
     integral_limit: float
     contact_threshold: float
     approach_speed: float
@@ -272,8 +272,8 @@ def _sensor_chain(problem: Problem, T: float) -> SensorChain:
     # [digital-loop]: with `[sensor] filter = "analog"` the filter is the hardware's (before the
     # sampler): the exported chain is the delay line alone, and every file states the filter the
     # hardware must provide (cut-off, order, damping: the fields kept below).
-    kind = getattr(spec, "filter", "digital")
-    chain_spec = spec if kind == "digital" else replace(spec, cutoff_hz=None)
+    kind = spec.filter
+    chain_spec = spec if kind == SensorFilter.DIGITAL else replace(spec, cutoff_hz=None)
     if chain_spec.cutoff_hz is None and chain_spec.delay_samples == 0:
         A = np.zeros((0, 0))
         B = np.zeros(0)
@@ -500,12 +500,12 @@ def header_lines(ctrl: ControllerExport) -> list[str]:
         STEP_CONVENTION,
         "",
         f"Integral variant: {ctrl.integral}"
-        + (f" (threshold n.m > {ctrl.contact_threshold!r} N)" if ctrl.integral == "in_contact" else "")
-        + (f" (limit {ctrl.integral_limit!r} N s)" if ctrl.integral == "clamped" else "") + ". "
+        + (f" (threshold n.m > {ctrl.contact_threshold!r} N)" if ctrl.integral == IntegralVariant.IN_CONTACT else "")
+        + (f" (limit {ctrl.integral_limit!r} N s)" if ctrl.integral == IntegralVariant.CLAMPED else "") + ". "
         + ("Set point ramp at " + repr(ctrl.approach_speed) + " m/s." if ctrl.approach_speed > 0
            else "No set point ramp: x_d = x_target from the first sample."),
     ]
-    if s.filter == "analog":
+    if s.filter == SensorFilter.ANALOG:
         damping = "" if s.filter_order == 1 else f", damping ratio {s.damping!r}"
         order = "first" if s.filter_order == 1 else "second"
         lines.append(

@@ -73,9 +73,9 @@ def _values(ctrl: ControllerExport) -> dict[str, Any]:
     return {
         "kp": ctrl.kp, "kd": ctrl.kd, "kf": ctrl.kf, "ki": ctrl.ki, "sample_period": ctrl.sample_period,
         "f_d": list(ctrl.f_d), "f_dn": ctrl.f_dn, "normal": list(ctrl.normal),
-        "x_target": list(ctrl.x_target), "integral": ctrl.integral, "integral_limit": ctrl.integral_limit,
+        "x_target": list(ctrl.x_target), "integral": ctrl.integral.value, "integral_limit": ctrl.integral_limit,
         "contact_threshold": ctrl.contact_threshold, "approach_speed": ctrl.approach_speed,
-        "sensor_filter": s.filter, "sensor_cutoff_hz": s.cutoff_hz, "sensor_filter_order": s.filter_order,
+        "sensor_filter": s.filter.value, "sensor_cutoff_hz": s.cutoff_hz, "sensor_filter_order": s.filter_order,
         "sensor_damping": s.damping, "sensor_delay_samples": s.delay_samples,
         "computation_delay": ctrl.computation_delay,
     }

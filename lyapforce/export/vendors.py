@@ -27,6 +27,7 @@ import math
 
 from lyapforce.errors import SpecError
 from lyapforce.export.controller import ControllerExport
+from lyapforce.spec import SensorFilter
 
 __all__ = ["franka_impedance", "ros2_admittance", "ros2_filter_coefficient", "fzi_compliance", "ur_force_mode",
            "UR_FORCE_MODE_REASON"]
@@ -199,14 +200,14 @@ def ros2_filter_coefficient(ctrl: ControllerExport) -> tuple[float | None, str]:
     if sensor.delay_samples == 0 and sensor.cutoff_hz is None:
         return 1.0, ("ft_sensor.filter_coefficient <- 1.0 exactly: the analysed loop has no force filter "
                      "(the controller's default 0.05 would add one nobody analysed).")
-    if sensor.delay_samples == 0 and sensor.filter == "digital" and sensor.filter_order == 1:
+    if sensor.delay_samples == 0 and sensor.filter == SensorFilter.DIGITAL and sensor.filter_order == 1:
         a = float(sensor.D)  # m_j = (1 - a) s_j + a r_j: the chain's feed-through is a
         return a, (f"ft_sensor.filter_coefficient <- {a!r} exactly: the analysed first-order digital "
                    f"filter at f_c = {sensor.cutoff_hz!r} Hz and T = {ctrl.sample_period!r} s "
                    "(a = 1 - exp(-2 pi f_c T)), the same exponential smoothing; the controller starts "
                    "it from zero, the analysed loop from the first sample.")
     what = []
-    if sensor.cutoff_hz is not None and (sensor.filter != "digital" or sensor.filter_order != 1):
+    if sensor.cutoff_hz is not None and (sensor.filter != SensorFilter.DIGITAL or sensor.filter_order != 1):
         what.append(f"a {'second-order' if sensor.filter_order == 2 else 'first-order'} "
                     f"{sensor.filter} filter at {sensor.cutoff_hz!r} Hz")
     elif sensor.cutoff_hz is not None:

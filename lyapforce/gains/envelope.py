@@ -246,7 +246,7 @@ class Envelope:
     def loop(self) -> DigitalLoop:
         """The digital loop of every digital figure of this envelope."""
         return DigitalLoop(self.sample_period, self.sensor, self.controller.computation_delay,
-                           IntegralVariant(self.controller.integral), self.controller)
+                           self.controller.integral, self.controller)
 
     @property
     def scope(self) -> Any:
@@ -429,7 +429,7 @@ def envelope_plan(
         return approach, tuple(checks)
 
     def comparison_part() -> tuple[ApproachLimit | None, ApproachAtSpeed | None, ApproachAtSpeed | None]:
-        if cs.integral == "always":
+        if cs.integral == IntegralVariant.ALWAYS:
             return None, None, None
         # the paper's integral as printed, the comparison case
         printed = replace(problem, controller=replace(cs, integral="always", integral_limit=None))
@@ -458,7 +458,7 @@ def envelope_plan(
             notes.append("design.max_force is not set: only a loss of contact limits the approach.")
         f_dn, depth = run.f_dn, run.setpoint_depth
         i_eq = max(abs(g.kp * (f_dn / k - depth) / g.ki) for k in krange)
-        if cs.integral == "clamped" and cs.integral_limit is not None and cs.integral_limit <= i_eq:
+        if cs.integral == IntegralVariant.CLAMPED and cs.integral_limit is not None and cs.integral_limit <= i_eq:
             notes.append(
                 f"controller.integral_limit = {cs.integral_limit:g} N s is below the integral the "
                 f"equilibrium (12)-(13) needs ({i_eq:.4g} N s): the clamp stops the loop short of f_d."

@@ -11,7 +11,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from lyapforce.simulation.approach import ApproachLimit, envelope_approach
-from lyapforce.spec import Gains, PlantBounds, Problem
+from lyapforce.spec import Gains, IntegralVariant, PlantBounds, Problem
 from lyapforce.status import EnvelopeStatus
 
 __all__ = [
@@ -183,7 +183,7 @@ def _requirement_hint(problem: Problem) -> str:
     if problem.design.max_force is not None:
         tries.append("raise design.max_force")
     tries.append("raise limits.kd.max")
-    if problem.controller.integral == "always":
+    if problem.controller.integral == IntegralVariant.ALWAYS:
         tries.append("use controller.integral = 'in_contact' or 'clamped' (no wind-up in free "
                      "space)")
     text = ", ".join(tries[:-1]) + (", or " if len(tries) > 1 else "") + tries[-1]

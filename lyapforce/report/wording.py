@@ -21,7 +21,7 @@ from lyapforce.presentation.format import (
     sampled_verdict_text,
 )
 from lyapforce.report._format import fmt, fmt_interval
-from lyapforce.status import BoundsKind, SamplePeriodStatus, ScopeGroup
+from lyapforce.status import BoundsKind, Controller, SamplePeriodStatus, ScopeGroup
 
 __all__ = [
     "SCENARIO",
@@ -203,15 +203,15 @@ def campaign_sampled_text(c: Any) -> str:
             ("stiffness k log-uniform in [k_min, k_max], " if unc.stiffness else "")
             + f"plane tilt up to {unc.tilt_max_deg:g}°, tangential start offset up to "
             f"{unc.tangential_offset_max:g} m, start orientation φ − φ_d up to ±{unc.orientation_offset_max:g} rad "
-            f"per component, no payload; the whole 6-joint arm, scenario {c.scenario!r}, controller "
-            f"{c.controller!r}, {c.workers} worker(s), {c.duration:g} s each"
+            f"per component, no payload; the whole 6-joint arm, scenario '{c.scenario}', controller "
+            f"'{c.controller}', {c.workers} worker(s), {c.duration:g} s each"
         )
     return (
         ("stiffness k log-uniform in [k_min, k_max], " if unc.stiffness else "")
         + f"plane tilt up to {unc.tilt_max_deg:g}°, payload up to {unc.payload_max:g} kg, "
         f"start offset × [{unc.start_offset_range[0]:g}, {unc.start_offset_range[1]:g}], "
         f"tangential start offset up to {unc.tangential_offset_max:g} m; "
-        f"scenario {c.scenario!r}, controller {c.controller!r}, {c.workers} worker(s), "
+        f"scenario '{c.scenario}', controller '{c.controller}', {c.workers} worker(s), "
         f"{c.duration:g} s each"
     )
 
@@ -614,7 +614,7 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
     f_d = float(p.task.force)
     mf = p.design.max_force
     # the designed law's runs only: the full-compensation run (9)+(11) is a comparison
-    sims = [r.metrics.peak_force for r in job.runs if r.metrics is not None and r.controller == "paper"]
+    sims = [r.metrics.peak_force for r in job.runs if r.metrics is not None and r.controller == Controller.PAPER]
     peak_sim = max(sims) if sims else None
     peak_camp = job.campaign_peak_force
     peak_imp = None if env is None else env.approach.peak_force

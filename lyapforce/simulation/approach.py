@@ -22,7 +22,7 @@ from lyapforce.analysis.sampled import discretize, filter_state_space, sensor_ch
 from lyapforce.analysis.stiffness import _normal_plant
 from lyapforce.derivation.results import control_laws
 from lyapforce.errors import SpecError
-from lyapforce.spec import ControllerSpec, Gains, PlantBounds, Problem, to_dict
+from lyapforce.spec import ControllerSpec, Gains, IntegralVariant, PlantBounds, Problem, to_dict
 from lyapforce.status import EnvelopeStatus
 from lyapforce.tolerances import SAMPLED_SPECTRAL_RTOL
 
@@ -212,7 +212,7 @@ class _ApproachLoop:
     Pc: np.ndarray
     Gc: np.ndarray
     gains: Gains
-    variant: str
+    variant: IntegralVariant
     limit: float
     thr: float
     late: bool
@@ -322,9 +322,9 @@ def _approach_step(
     w = laws.component(kp, kd, kf, ki, y, v, yr, f_dn, m, st.integ, 0.0)
     # 5. integral update, the derivation's rectangle rule, as the variant says
     stepped = laws.integral(T, st.integ, f_dn, m)
-    if loop.variant == "always":
+    if loop.variant == IntegralVariant.ALWAYS:
         st.integ = stepped
-    elif loop.variant == "in_contact":
+    elif loop.variant == IntegralVariant.IN_CONTACT:
         st.integ = np.where(m > loop.thr, stepped, st.integ)
     else:
         st.integ = np.clip(stepped, -loop.limit, loop.limit)
@@ -396,7 +396,7 @@ class ApproachLimit:
         Worst peak force over the grid at ``speed_max``, N.
     impact_speed : float or None
         Worst impact speed over the grid at ``speed_max``, m/s.
-    integral : str
+    integral : IntegralVariant
         The integral variant analysed.
     max_force : float or None
         The force limit applied, N (None: only loss of contact counts).
@@ -425,7 +425,7 @@ class ApproachLimit:
     failure: str | None
     peak_force: float | None
     impact_speed: float | None
-    integral: str
+    integral: IntegralVariant
     max_force: float | None
     betas: tuple[float, ...]
     stiffnesses: tuple[float, ...]

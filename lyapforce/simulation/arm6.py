@@ -50,10 +50,10 @@ from lyapforce.analysis.closedloop import equilibrium
 from lyapforce.derivation.results import control_laws
 from lyapforce.errors import LyapforceError, SimulationError, SpecError
 from lyapforce.plant.operational import Arm6, load_arm6
-from lyapforce.runtime.options import merged_options
+from lyapforce.runtime.options import member, merged_options
 from lyapforce.simulation.simulate import RunEnd, SimulationMetrics, run_metrics
 from lyapforce.spec import Gains, Problem
-from lyapforce.status import Controller, Scenario
+from lyapforce.status import Controller, Engine, Scenario
 
 __all__ = ["Arm6Summary", "Arm6Result", "simulate_arm6", "law16_operational", "equilibrium6", "CONTROLLERS6", "SCENARIOS6", "prepare6",
            "DEFAULT_STEP", "DEFAULT_TANGENTIAL_OFFSET", "DEFAULT_ORIENTATION_OFFSET"]
@@ -185,8 +185,8 @@ class Arm6Summary:
 
     robot: str
     branch: str
-    scenario: str
-    controller: str
+    scenario: Scenario
+    controller: Controller
     integrator: str
     stiffness: float
     sample_period: float
@@ -208,7 +208,7 @@ class Arm6Summary:
     wall_time: float
     real_time_factor: float
     coordinates: dict[str, Any] = field(default_factory=dict)
-    engine: str = "python"
+    engine: Engine = Engine.PYTHON
     normal: list[float] = field(default_factory=list)
     point: list[float] = field(default_factory=list)
     metrics: SimulationMetrics | None = None
@@ -256,18 +256,18 @@ class Arm6RunOptions:
         Keep every this many steps in the trajectories (default 1: every step, so that the
         peak force, overshoot and penetration of the metrics are those of every step, as the
         summary's own counts are).
-    scenario : {"contact", "unplanned"}
+    scenario : Scenario
         ``contact``: the start at rest on the undeformed plane; ``unplanned``: at rest in free
         space, ``simulation.start_offset`` off the plane along −n (x_d lies behind it), as the
         3-coordinate simulation's unplanned-contact scenario.
-    controller : {"paper", "full"}
+    controller : Controller
         ``paper``: the law (16); ``full``: full compensation (9) with the input (11),
         ``τ = B_Q J_x⁻¹ (ũ/m_d − J̇_x q̇) + b_Q + J_xᵀ f`` (the joint-space form of (9), (3a)-(3d), with
         ``b_Q = C_Q q̇ + g_Q``), the Python loop only.
     desired_mass : float, optional
         m_d of full compensation, kg (default: the largest eigenvalue of B(x) at the start, as
         the 3-coordinate simulation).
-    engine : {"auto", "compiled", "python"}
+    engine : Engine
         ``compiled``: the numba loop of :mod:`lyapforce.simulation.fastsim6` (compiled on first
         use, then cached on disk); ``python``: the reference loop here; ``auto``: compiled when
         its kernel is already compiled or cached, or when the run is long enough to repay the
@@ -282,10 +282,17 @@ class Arm6RunOptions:
     tangential_offset: float = DEFAULT_TANGENTIAL_OFFSET
     orientation_offset: tuple[float, float, float] = DEFAULT_ORIENTATION_OFFSET
     record_every: int = 1
-    scenario: str = "contact"
-    controller: str = "paper"
+    scenario: Scenario = Scenario.CONTACT
+    controller: Controller = Controller.PAPER
     desired_mass: float | None = None
-    engine: str = "auto"
+    engine: Engine = Engine.AUTO
+
+    def __post_init__(self) -> None:
+        # a switch given as its string is taken as its member; an unknown one is refused by name
+        object.__setattr__(self, "engine", member(Engine, self.engine, "engine", "engine"))
+        object.__setattr__(self, "scenario", member(Scenario, self.scenario, "scenario", "scenario", SCENARIOS6))
+        object.__setattr__(self, "controller", member(Controller, self.controller, "controller", "controller",
+                                                      CONTROLLERS6))
 
 
 def simulate_arm6(
@@ -346,7 +353,7 @@ def simulate_arm6(
     h = _opts.sample_period / _opts.substeps if digital else _opts.step
     T_end = float(problem.simulation.duration if _opts.duration is None else _opts.duration)
     n_steps = max(1, int(round(T_end / h)))
-    engine = "python" if _opts.controller == "full" else _engine6(_opts.engine, arm, n_steps)
+    engine = Engine.PYTHON if _opts.controller == Controller.FULL else _engine6(_opts.engine, arm, n_steps)
     L = arm.L
     c = {
         "convention": "x = (p, L·φ), R = exp([φ]×) R₀",
@@ -360,7 +367,7 @@ def simulate_arm6(
                   f_inf=task.f_inf.tolist(), phi_d=task.phi_d.tolist(), coordinates=c, engine=engine,
                   normal=task.n_p.tolist(), point=task.x0p.tolist())
     timing = dict(h=h, steps=n_steps, substeps=_opts.substeps, digital=digital, record_every=_opts.record_every)
-    if engine == "compiled":
+    if engine == Engine.COMPILED:
         from lyapforce.simulation import fastsim6
 
         t0 = time.perf_counter()
@@ -371,7 +378,7 @@ def simulate_arm6(
         return _result(common, r6.t, r6.q, r6.x, r6.f, wall=wall, task=task, L=L, max_pen=r6.max_penetration,
                        losses=r6.contact_losses, diverged=r6.diverged)
     m_d = None
-    if _opts.controller == "full":
+    if _opts.controller == Controller.FULL:
         m_d = (float(np.linalg.eigvalsh(arm.operational(task.q0).B)[-1]) if _opts.desired_mass is None
                else float(_opts.desired_mass))
     common["desired_mass"] = m_d
@@ -390,13 +397,7 @@ def _validated6(problem: Problem, o: Arm6RunOptions) -> None:
         v = getattr(o, name)
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
             raise SpecError(name, f"must be an integer >= 1, got {v!r}.")
-    if o.engine not in ("auto", "compiled", "python"):
-        raise SpecError("engine", f"unknown engine {o.engine!r}; choose one of auto, compiled, python.")
-    if o.scenario not in SCENARIOS6:
-        raise SpecError("scenario", f"unknown scenario {o.scenario!r}; choose one of {', '.join(SCENARIOS6)}.")
-    if o.controller not in CONTROLLERS6:
-        raise SpecError("controller", f"unknown controller {o.controller!r}; choose one of {', '.join(CONTROLLERS6)}.")
-    if o.controller == "full" and o.engine == "compiled":
+    if o.controller == Controller.FULL and o.engine == Engine.COMPILED:
         raise SpecError("engine", "the compiled 6-joint core runs the law (16) only; full compensation "
                         "runs in the Python loop: use engine = 'python' (or 'auto').")
     if o.desired_mass is not None and not (math.isfinite(o.desired_mass) and o.desired_mass > 0):
@@ -435,7 +436,7 @@ def _task6(problem: Problem, arm: Arm6, branch: str, o: Arm6RunOptions) -> _Task
     t1 = np.cross(n_p, [1.0, 0.0, 0.0] if abs(n_p[0]) < 0.9 else [0.0, 1.0, 0.0])
     t1 /= np.linalg.norm(t1)
     p_start = on_plane + o.tangential_offset * t1
-    if o.scenario == "unplanned":  # in free space, start_offset off the plane along −n
+    if o.scenario == Scenario.UNPLANNED:  # in free space, start_offset off the plane along −n
         p_start = p_start - problem.simulation.start_offset * n_p
     x_start = np.array(box.x_of(p_start, phi_d + np.asarray(o.orientation_offset)))
     try:
@@ -573,20 +574,20 @@ def prepare6(problem: Problem, gains: Gains, arm: Arm6, steps: int, branch: str 
     return True
 
 
-def _engine6(engine: str, arm: Arm6, steps: int) -> str:
+def _engine6(engine: Engine, arm: Arm6, steps: int) -> Engine:
     """The loop a 6-DOF run uses (see :class:`Arm6RunOptions`)."""
     from lyapforce.simulation import fastsim6
 
-    if engine == "python":
-        return engine
+    if engine == Engine.PYTHON:
+        return Engine.PYTHON
     reason = fastsim6.unsupported_reason6(arm)
     if reason is not None:
-        if engine == "compiled":
+        if engine == Engine.COMPILED:
             raise SpecError("engine", f"{reason}; use engine = 'python' (or 'auto').")
-        return "python"
-    if engine == "compiled" or fastsim6.is_ready6() or steps >= fastsim6.COMPILE_WORTH_STEPS6:
-        return "compiled"
-    return "python"
+        return Engine.PYTHON
+    if engine == Engine.COMPILED or fastsim6.is_ready6() or steps >= fastsim6.COMPILE_WORTH_STEPS6:
+        return Engine.COMPILED
+    return Engine.PYTHON
 
 
 def _result(common: dict[str, Any], t: Array, q: Array, x: Array, f: Array, *, wall: float, task: _Task6,

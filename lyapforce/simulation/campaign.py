@@ -43,12 +43,10 @@ from lyapforce.runtime.limits import (
     check_workers,
     large_work_allowed,
 )
-from lyapforce.runtime.options import merged_options
+from lyapforce.runtime.options import member, merged_options
 from lyapforce.runtime.progress import progress_bar
 from lyapforce.simulation.simulate import (
-    CONTROLLERS,
     DEFAULT_CONTINUOUS_STEP,
-    SCENARIOS,
     SimulationMetrics,
     simulate,
     tangent_basis,
@@ -243,8 +241,10 @@ class CampaignResult:
         The gains every run used.
     rho : float or None
         Their certificate's ρ, 1/s.
-    scenario, controller : str
+    scenario : Scenario
         What each run simulated.
+    controller : Controller
+        The law each run ran.
     duration, sample_period : float
         Simulated time and controller period of each run, s.
     uncertainty : Uncertainty
@@ -267,8 +267,8 @@ class CampaignResult:
     problem: str
     gains: Gains
     rho: float | None
-    scenario: str
-    controller: str
+    scenario: Scenario
+    controller: Controller
     duration: float
     sample_period: float
     uncertainty: Uncertainty
@@ -399,8 +399,8 @@ def run_sample(
     sample: CampaignSample,
     *,
     rho: float | None = None,
-    scenario: str = Scenario.UNPLANNED,
-    controller: str = Controller.PAPER,
+    scenario: Scenario = Scenario.UNPLANNED,
+    controller: Controller = Controller.PAPER,
     duration: float | None = None,
     sample_period: float | None = None,
 ) -> CampaignRun:
@@ -416,9 +416,9 @@ def run_sample(
         The plant and start of this run.
     rho : float, optional
         Certificate ρ, for V(t) in continuous-time runs.
-    scenario : str
+    scenario : Scenario
         Scenario of :func:`lyapforce.simulation.simulate.simulate`.
-    controller : str
+    controller : Controller
         ``"paper"`` or ``"full"``.
     duration : float, optional
         Simulated time, s.
@@ -563,9 +563,10 @@ class CampaignOptions:
         (:func:`lyapforce.runtime.limits.check_workers`).
     seed : int
         Seed of the sampling (:func:`sample_campaign`).
-    scenario : str
-        Scenario of each run (default ``"unplanned"``: the hardest start).
-    controller : str
+    scenario : Scenario
+        Scenario of each run (default ``"unplanned"``: the hardest start); a string is taken
+        as its member.
+    controller : Controller
         ``"paper"`` or ``"full"``.
     duration : float, optional
         Simulated time of each run, s (default: the problem's).
@@ -586,13 +587,18 @@ class CampaignOptions:
     scheduler: str | None = None
     workers: int = 2
     seed: int = 0
-    scenario: str = Scenario.UNPLANNED
-    controller: str = Controller.PAPER
+    scenario: Scenario = Scenario.UNPLANNED
+    controller: Controller = Controller.PAPER
     duration: float | None = None
     sample_period: float | None = None
     uncertainty: Uncertainty | None = None
     connect_timeout: float = 10.0
     executor: str = "auto"
+
+    def __post_init__(self) -> None:
+        # a switch given as its string is taken as its member; an unknown one is refused by name
+        object.__setattr__(self, "scenario", member(Scenario, self.scenario, "scenario", "scenario"))
+        object.__setattr__(self, "controller", member(Controller, self.controller, "controller", "controller"))
 
 
 def run_campaign(
@@ -639,10 +645,6 @@ def run_campaign(
     if problem.six_dof:
         raise SpecError("robot.dof", "run_campaign runs the 3-coordinate simulation; for a 6-DOF problem "
                                      "use lyapforce.simulation.campaign6.run_campaign6.")
-    if scenario not in SCENARIOS:
-        raise SpecError("scenario", f"unknown scenario {scenario!r}; choose one of {', '.join(SCENARIOS)}.")
-    if controller not in CONTROLLERS:
-        raise SpecError("controller", f"unknown controller {controller!r}; choose one of {', '.join(CONTROLLERS)}.")
     workers = check_settings(problem, runs, workers=workers, executor=executor, scheduler=scheduler,
                              duration=duration, sample_period=sample_period)
     samples = sample_campaign(problem, runs, uncertainty=uncertainty, seed=seed)

@@ -53,7 +53,7 @@ from lyapforce.simulation.campaign import (
     execute_runs,
 )
 from lyapforce.spec import Gains, Problem
-from lyapforce.status import Controller, Scenario
+from lyapforce.status import Controller, Engine, Scenario
 
 __all__ = [
     "Uncertainty6",
@@ -149,7 +149,7 @@ class Campaign6Metrics:
     ----------
     branch : str
         IK branch of the start.
-    engine : str
+    engine : Engine
         ``"compiled"`` or ``"python"``: which loop ran.
     distance_to_equilibrium : float
         Final ‖x − x∞‖ in x = (p, L·φ), m.
@@ -179,7 +179,7 @@ class Campaign6Metrics:
     """
 
     branch: str
-    engine: str
+    engine: Engine
     distance_to_equilibrium: float
     position_error: float
     orientation_error: float
@@ -296,8 +296,10 @@ class Campaign6Result:
         The gains every run used.
     rho : float or None
         Their certificate's ρ, 1/s (not used by the runs: reported with the gains).
-    scenario, controller : str
-        ``"contact"`` and ``"paper"`` (law (16)): what the 6-joint simulation runs.
+    scenario : Scenario
+        ``"contact"``: what the 6-joint campaign runs.
+    controller : Controller
+        ``"paper"`` (law (16)).
     duration, sample_period : float
         Simulated time and controller period of each run, s (0: continuous time).
     uncertainty : Uncertainty6
@@ -322,8 +324,8 @@ class Campaign6Result:
     branch: str
     gains: Gains
     rho: float | None
-    scenario: str
-    controller: str
+    scenario: Scenario
+    controller: Controller
     duration: float
     sample_period: float
     uncertainty: Uncertainty6
@@ -640,7 +642,7 @@ def run_campaign6(
     sim = problem.simulation
     return Campaign6Result(
         problem=problem.name, dof=6, robot=arm.name, branch=str(branch), gains=gains, rho=rho,
-        scenario=Scenario.CONTACT.value, controller=Controller.PAPER.value,
+        scenario=Scenario.CONTACT, controller=Controller.PAPER,
         duration=sim.duration if o.duration is None else float(o.duration),
         sample_period=sim.sample_period if o.sample_period is None else float(o.sample_period),
         uncertainty=unc, seed=int(o.seed), runs=tuple(results),

@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np  # noqa: E402
 
+from lyapforce.status import Controller
+
 __all__ = [
     "Trace",
     "trace_of",
@@ -39,7 +41,7 @@ class Trace:
         nᵀ(x − x0), m.
     force_measured : ndarray, optional
         The controller's force measurement nᵀf_measured, N, when it differs from the true force.
-    controller : str
+    controller : Controller
         ``"paper"`` or ``"full"`` (colour and legend).
     rho : float, optional
         The ρ of V, 1/s.
@@ -63,7 +65,7 @@ class Trace:
     in_contact: np.ndarray
     penetration: np.ndarray | None = None
     force_measured: np.ndarray | None = None
-    controller: str = "paper"
+    controller: Controller = Controller.PAPER
     rho: float | None = None
     divergence: str | None = None
     divergence_time: float | None = None
@@ -115,7 +117,7 @@ def trace_of(result: Any, points: int | None = None) -> Trace:
         in_contact=delta > 0.0,
         penetration=delta,
         force_measured=None if np.allclose(fm, f) else fm @ n,
-        controller=str(s.controller),
+        controller=Controller(s.controller),
         rho=s.rho,
         divergence=m.divergence_reason if m.diverged else None,
         divergence_time=m.divergence_time if m.diverged else None,
@@ -161,7 +163,7 @@ def trace_of6(result: Any, points: int | None = None) -> Trace:
         lyapunov=None,
         in_contact=pen > 0.0,
         penetration=pen,
-        controller=str(s.controller),
+        controller=Controller(s.controller),
         rho=None,
         divergence=None if m is None or not m.diverged else m.divergence_reason,
         divergence_time=None if m is None or not m.diverged else m.divergence_time,
