@@ -2,7 +2,8 @@
 
 One schema per command that prints ``--json`` (:data:`COMMANDS`), each a draft 2020-12 schema
 with its ``$id``, built from the dataclasses whose :func:`lyapforce.spec.to_dict` the document
-holds (:mod:`lyapforce.export.schema`) and the keys :mod:`lyapforce.export.design_json` adds.
+holds (:mod:`lyapforce.export.schema`) and the keys :mod:`lyapforce.export.design_json` adds
+(``derive``'s document, the derivation's sympy strings, is described key by key).
 They are shipped as ``lyapforce/data/commands/COMMAND.schema.json`` (:func:`schema_path`);
 ``python -m lyapforce.export.command_schemas`` regenerates them, and a test fails until the
 shipped files equal this module's output.
@@ -45,6 +46,7 @@ def _bounds_block(*, full: bool = True) -> dict[str, Any]:
     their source and kind (``full``: also ``proven``, the branches and each extreme's branch)."""
     from lyapforce.spec import PlantBounds
     from lyapforce.status import BoundsKind
+
     extra: dict[str, Any] = {"kind": _enum(BoundsKind), "coordinates": {"type": "object"}}
     if full:
         extra.update(proven={"type": "boolean"}, branches=_STRINGS,
@@ -57,6 +59,7 @@ def _design() -> dict[str, Any]:
     from lyapforce.analysis.sampled import SampledVerdict
     from lyapforce.spec import Gains
     from lyapforce.status import GainSource, SamplePeriodStatus
+
     return with_properties(obj({
         "problem": {"type": "string"}, "bounds": _bounds_block(), "gains": dataclass_schema(Gains),
         "gain_source": _enum(GainSource), "rho": NUMBER, "certified": {"type": "boolean"},
@@ -77,6 +80,7 @@ def _merged(*schemas: dict[str, Any], optional: tuple[str, ...] = (), **extra: A
 
 def _validate() -> dict[str, Any]:
     from lyapforce.spec import Problem
+
     return dataclass_schema(Problem)
 
 
@@ -107,6 +111,7 @@ def _derive() -> dict[str, Any]:
 def _bounds() -> dict[str, Any]:
     from lyapforce.plant.bounds import BoundsResult
     from lyapforce.plant.proof import ProvenBounds
+
     proven = dataclass_schema(ProvenBounds)
     branch = with_properties(proven, name={"type": "string"}, lambda_min_bounded={"type": "boolean"})
     branch["properties"]["branches"] = {"type": "array"}
@@ -121,6 +126,7 @@ def _bounds() -> dict[str, Any]:
 def _check() -> dict[str, Any]:
     from lyapforce.analysis.conditions import CheckResult
     from lyapforce.analysis.linear import LinearizedVerdict
+
     schema = _merged(
         dataclass_schema(CheckResult), optional=("six_dof", "repair_command"),
         bounds=_bounds_block(), six_dof=six_dof_schema(), linearized=nullable(dataclass_schema(LinearizedVerdict)),
@@ -137,6 +143,7 @@ def _requirement() -> dict[str, Any]:
     from lyapforce.gains.requirement import EnvelopeRequirement
     from lyapforce.simulation.approach import ApproachLimit
     from lyapforce.status import EnvelopeStatus
+
     req, a = dataclass_schema(EnvelopeRequirement)["properties"], dataclass_schema(ApproachLimit)["properties"]
     return nullable(obj({
         "met": req["met"], "max_force": req["max_force"], "approach_speed": req["approach_speed"],
@@ -152,6 +159,7 @@ def _tune() -> dict[str, Any]:
     from lyapforce.analysis.conditions import Margins
     from lyapforce.gains.synthesis import TuneResult
     from lyapforce.spec import GainLimits
+
     t = dataclass_schema(TuneResult)["properties"]
     return _merged(_design(), obj({
         "decay_rate_scope": scope_schema(), "margins": dataclass_schema(Margins),
@@ -164,6 +172,7 @@ def _tune() -> dict[str, Any]:
 
 def _repair() -> dict[str, Any]:
     from lyapforce.gains.synthesis import RepairResult
+
     return _merged(dataclass_schema(RepairResult), optional=("coordinates_text",),
                    distance_definition={"type": "string"}, bounds=_bounds_block(full=False),
                    coordinates_text={"type": "string"})
@@ -176,6 +185,7 @@ def _envelope() -> dict[str, Any]:
     from lyapforce.simulation.approach import ApproachCheck, ApproachLimit
     from lyapforce.spec import ControllerSpec, Gains, SensorSpec
     from lyapforce.status import EnvelopeStatus, GainSource
+
     e = dataclass_schema(Envelope)["properties"]
     text = {"type": "string"}
     requirement = dataclass_schema(EnvelopeRequirement)["properties"]
@@ -206,6 +216,7 @@ def _envelope() -> dict[str, Any]:
 def _simulate() -> dict[str, Any]:
     from lyapforce.simulation.arm6 import Arm6Summary
     from lyapforce.simulation.simulate import SimulationSummary
+
     three = _merged(_design(), dataclass_schema(SimulationSummary), optional=("note",), note={"type": "string"})
     six = _merged(_design(), optional=("note",), summary=dataclass_schema(Arm6Summary), dof={"const": 6},
                   coordinates_text={"type": "string"}, note={"type": "string"})
@@ -215,6 +226,7 @@ def _simulate() -> dict[str, Any]:
 def _campaign() -> dict[str, Any]:
     from lyapforce.simulation.campaign import CampaignResult
     from lyapforce.simulation.campaign6 import Campaign6Result
+
     return {"anyOf": [_merged(_design(), dataclass_schema(CampaignResult)),
                       _merged(_design(), dataclass_schema(Campaign6Result))]}
 
