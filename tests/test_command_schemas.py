@@ -81,15 +81,21 @@ CASES = {
     "tune": (["tune", POINT, "--quiet"], 0),
     "repair": (["repair", POINT, "--kp", "4000", "--kd", "5", "--kf", "1", "--ki", "5"], 0),
     "envelope": (["envelope", POINT, *GAINS, "--no-confirm", "--quiet"], 0),
+    # a variant other than the printed integral: the comparison case, with its runs at the set-point speed
+    "envelope-comparison": (["envelope", "{CLAMPED}", *GAINS, "--no-confirm", "--quiet"], 0),
     "simulate": (["simulate", POINT, *GAINS, "--duration", "0.2", "--quiet"], 0),
     "campaign": (["campaign", POINT, *GAINS, "--runs", "2", "--workers", "0", "--duration", "0.2", "--quiet"], 0),
 }
 
 
 @pytest.fixture(scope="module")
-def printed() -> dict[str, dict]:
+def printed(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
     """Each case's document, printed once for the tests below."""
-    return {case: _printed(args, code) for case, (args, code) in CASES.items()}
+    clamped = tmp_path_factory.mktemp("schemas") / "clamped.toml"
+    clamped.write_text(Path(POINT).read_text(encoding="utf-8")
+                       + '\n[controller]\nintegral = "clamped"\nintegral_limit = 3.0\n', encoding="utf-8")
+    return {case: _printed([a.replace("{CLAMPED}", str(clamped)) for a in args], code)
+            for case, (args, code) in CASES.items()}
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
@@ -106,6 +112,8 @@ def test_the_cases_print_what_they_are_for(printed: dict[str, dict]) -> None:
     assert printed["bounds-proof-incomplete"]["complete"] is False and printed["bounds-proof-incomplete"]["error"]
     assert printed["bounds-6dof"]["coordinates"] is not None and printed["bounds"]["coordinates"] is None
     assert printed["simulate"]["metrics"] and len(printed["campaign"]["runs"]) == 2
+    assert printed["envelope"]["comparison"] is None
+    assert printed["envelope-comparison"]["comparison"]["integral"] == "always"
 
 
 @pytest.mark.parametrize("case", sorted(CASES))

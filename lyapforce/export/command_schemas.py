@@ -182,7 +182,7 @@ def _envelope() -> dict[str, Any]:
     from lyapforce.analysis.stiffness import SampledStiffnessLimit
     from lyapforce.gains.envelope import Envelope
     from lyapforce.gains.requirement import EnvelopeRequirement
-    from lyapforce.simulation.approach import ApproachCheck, ApproachLimit
+    from lyapforce.simulation.approach import ApproachAtSpeed, ApproachCheck, ApproachLimit
     from lyapforce.spec import ControllerSpec, Gains, SensorSpec
     from lyapforce.status import EnvelopeStatus, GainSource
 
@@ -198,7 +198,8 @@ def _envelope() -> dict[str, Any]:
                                                 scope=text, k_scanned=_PAIR),
         "digital_loop": {"type": ["object", "null"]},
         "comparison": nullable(obj({"integral": text, "approach_speed_max": NUMBER, "peak_force": NUMBER,
-                                    "text": text})),
+                                    "at_speed": nullable(dataclass_schema(ApproachAtSpeed)),
+                                    "own_at_speed": nullable(dataclass_schema(ApproachAtSpeed)), "text": text})),
         "approach": with_properties(dataclass_schema(ApproachLimit), status=_enum(EnvelopeStatus), scope=text,
                                     method=text),
         "checks": {"type": "array", "items": dataclass_schema(ApproachCheck)},
