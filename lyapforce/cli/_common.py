@@ -31,12 +31,12 @@ from lyapforce.errors import (
     SpecError,
     interrupted,
 )
-from lyapforce.export.design_json import design_json
 from lyapforce.runtime import interrupt as _interrupt
 from lyapforce.runtime.io import OutputError, missing_folder
 from lyapforce.runtime.numfmt import fmt, fmt_interval
 from lyapforce.spec import (
     Gains,
+    IntegralVariant,
     PlantBounds,
     Problem,
     default_problem,
@@ -50,7 +50,7 @@ __all__ = [
     "guarded", "emit_json", "fail", "load_problem_arg", "output_path", "USAGE_ERROR", "INTERRUPTED",
     "BROKEN_PIPE", "num", "ProblemArg", "GivenGainsProblemArg", "KpOpt", "KdOpt", "KfOpt", "KiOpt", "LambdaMaxOpt", "PhiOpt",
     "LambdaMinOpt", "KMinOpt", "KMaxOpt", "JsonFlag", "QuietFlag", "IntegralOpt", "IntegralLimitOpt",
-    "ContactThresholdOpt", "INTEGRAL_HELP", "Overrides", "override_flags", "design_json", "stage", "gains_text", "design_gains_text", "rows_text", "solver_lines",
+    "ContactThresholdOpt", "INTEGRAL_HELP", "Overrides", "override_flags", "stage", "gains_text", "design_gains_text", "rows_text", "solver_lines",
     "bounds_text", "coverage_text", "rho_window_text", "robustness_rho", "robustness_text", "GAIN_TEXT",
     "CONTROLLER_FLAGS", "controller_flag_error", "FLAG_FIELDS", "flag_for",
 ]
@@ -449,7 +449,7 @@ def controller_flag_error(exc: SpecError, given: dict[str, Any]) -> SpecError:
     name = exc.field.removeprefix("controller.")
     if name in given and name in CONTROLLER_FLAGS:
         return SpecError(CONTROLLER_FLAGS[name], exc.message)
-    if name == "integral_limit" and given.get("integral") == "clamped":
+    if name == "integral_limit" and given.get("integral") == IntegralVariant.CLAMPED:
         return SpecError("--integral", "clamped needs a limit: give --integral-limit (> 0, in N s), or "
                                        "controller.integral_limit in the problem file.")
     return exc
