@@ -167,3 +167,21 @@ def test_six_dof_documents_are_valid_against_the_same_schemas(command: str) -> N
     assert six is not None  # the 6-DOF shape, not the 3-coordinate one
     with pytest.raises(jsonschema.ValidationError):
         _valid({k: v for k, v in doc.items() if k != "gains"}, command)
+
+
+@pytest.mark.slow  # a proof over a 2 mm × ±0.5 mrad pose box on one branch (about 20 s)
+def test_six_dof_proof_document_is_valid_against_the_bounds_schema() -> None:
+    """``bounds --dof 6 --proof --json`` writes the pose convention as ``coordinates`` (an object,
+    as the sampled 6-DOF result) and the searched space as ``search_coordinates``: the bounds
+    schema takes that shape, and still refuses it without ``complete``."""
+    doc = _printed(["bounds", "--robot", "ur5", "--dof", "6",
+                    "--workspace", "0.399:0.401,-0.001:0.001,0.149:0.151",
+                    "--reference-orientation", "3.141592653589793,0,0",
+                    "--orientation-box=-0.0005:0.0005,-0.0005:0.0005,-0.0005:0.0005",
+                    "--length-scale", "0.1", "--branch", "left_up_noflip", "--proof", "--tol", "0.9",
+                    "--time-limit", "120", "--quiet"])
+    assert isinstance(doc["coordinates"], dict) and doc["search_coordinates"] == "joint"
+    assert doc["complete"] is True
+    _valid(doc, "bounds")
+    with pytest.raises(jsonschema.ValidationError):
+        _valid({k: v for k, v in doc.items() if k != "complete"}, "bounds")

@@ -113,6 +113,14 @@ def _bounds() -> dict[str, Any]:
     from lyapforce.plant.proof import ProvenBounds
 
     proven = dataclass_schema(ProvenBounds)
+    # ProvenBounds.document: a 6-DOF result's ``pose`` is written as ``coordinates`` (the object
+    # the sampled 6-DOF result has) and the searched space as ``search_coordinates``; a 3-DOF
+    # result keeps ``coordinates`` as the searched space and has neither of the others
+    proven = dict(proven, properties={k: v for k, v in proven["properties"].items() if k != "pose"},
+                  required=[k for k in proven.get("required", ()) if k != "pose"])
+    proven = with_properties(proven, optional=("search_coordinates",),
+                             coordinates={"anyOf": [proven["properties"]["coordinates"], {"type": "object"}]},
+                             search_coordinates=proven["properties"]["coordinates"])
     branch = with_properties(proven, name={"type": "string"}, lambda_min_bounded={"type": "boolean"})
     branch["properties"]["branches"] = {"type": "array"}
     proof = with_properties(proven, optional=("error",), branches={"type": "array", "items": branch},
