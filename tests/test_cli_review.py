@@ -128,7 +128,7 @@ def test_tune_with_report_says_where_the_simulations_are(tmp_path, monkeypatch):
     fake_job = None
     # the first block (issue 24) comes from the job: faked here with what it prints
     monkeypatch.setattr(wording, "first_block_text",
-                        lambda job, report=None: ["verdict: CERTIFIED: every answer below holds",
+                        lambda job, report=None: ["verdict: CERTIFIED: every answer below passes (each says what it rests on)",
                                                   f'  what each answer covers: "What this covers" in {report}#covers'])
     monkeypatch.setattr(wording, "first_block", lambda job: {"ok": True, "met": True})
 
@@ -138,7 +138,7 @@ def test_tune_with_report_says_where_the_simulations_are(tmp_path, monkeypatch):
     lines = res.stdout.splitlines()
     # tune --report opens with the job's first block, which names where the scope is; the long
     # headline is not printed beside it
-    assert lines[0] == "verdict: CERTIFIED: every answer below holds"
+    assert lines[0] == "verdict: CERTIFIED: every answer below passes (each says what it rests on)"
     assert lines[1] == f'  what each answer covers: "What this covers" in {out / "report.html"}#covers'
     assert not any(s.startswith("verdict: CERTIFIED — ") for s in lines)
     assert "(c) What the simulations showed: …" in lines

@@ -29,7 +29,7 @@ def default_job():
 def test_first_block_of_the_default_problem_when_everything_passes(default_job):
     lines = first_block_text(default_job, "out/report.html")
     assert len(lines) <= 8
-    assert lines[0] == "verdict: CERTIFIED: every answer below holds"
+    assert lines[0] == "verdict: CERTIFIED: every answer below passes (each says what it rests on)"
     questions = [ln.split(":")[0].strip()[2:] for ln in lines[1:-1]]
     assert questions == ["stable in contact", "stiffest safe surface for this digital loop",
                          "bounce-free approach", "peak force", "sampled-data margin"]

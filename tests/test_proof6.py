@@ -246,6 +246,26 @@ def test_cli_proof6_completes_on_a_tiny_box_with_a_loose_target():
     assert 0 < p["sigma_min_J"] <= p["sampled_sigma_min_J"]
 
 
+def test_cli_proof6_text_says_the_error_ball_is_not_checked_and_why_nothing_is_proved():
+    """The text output says the 6-DOF error-ball check is not offered (not that x∞ was not
+    given: it cannot be), and a budget that ends before every box has an enclosure says that no
+    bound is proved yet, with the count of boxes still open (exit 3)."""
+    tiny = ["bounds", "--robot", "ur5", "--dof", "6", "--workspace", "0.399:0.401,-0.001:0.001,0.149:0.151",
+            "--reference-orientation", "3.141592653589793,0,0",
+            "--orientation-box=-0.0005:0.0005,-0.0005:0.0005,-0.0005:0.0005", "--length-scale", "0.1",
+            "--e-max", "0.001", "--branch", BRANCH, "--proof", "--tol", "0.9", "--time-limit", "60"]
+    r = runner.invoke(app, tiny)
+    assert r.exit_code == 0, r.stderr
+    assert "not offered for 6-DOF bounds" in r.stdout and "no equilibrium x∞ given" not in r.stdout
+    wide = ["bounds", "--robot", "ur5", "--dof", "6", "--workspace", "0.39:0.41,-0.01:0.01,0.14:0.16",
+            "--reference-orientation", "3.141592653589793,0,0",
+            "--orientation-box=-0.01:0.01,-0.01:0.01,-0.01:0.01", "--length-scale", "0.1",
+            "--branch", BRANCH, "--proof", "--tol", "0.9", "--max-boxes", "3"]
+    r = runner.invoke(app, wide)
+    assert r.exit_code == EXIT_PROOF_INCOMPLETE, r.output
+    assert "no bound is proved yet" in r.stderr and "still have no enclosure" in r.stderr, r.stderr
+
+
 def test_sylvester_test_and_eigenvalue_bounds_hold_beyond_three_by_three():
     """Two negative eigenvalues past the third row: the first two leading minors and the full
     determinant are positive (the three the 3×3 test checked), the matrix is not definite."""

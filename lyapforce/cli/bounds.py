@@ -28,6 +28,7 @@ The point model's bounds are exact closed forms (``kind = "guaranteed"``); its J
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
@@ -459,11 +460,42 @@ def _prove(
     quiet: bool,
 ) -> None:
     """``bounds --proof``: proven bounds beside the sampled ones, or the best proven so far."""
-    from lyapforce.plant.proof import (  # only when proving
+    from lyapforce.plant.proof import proven_bounds  # only when proving
+
+    def spec_error(exc: SpecError) -> None:
+        if exc.field in ("x_inf", "tol", "time_limit", "max_boxes"):
+            fail(f"--{exc.field.replace('_', '-')}: {exc.message}")
+        raise exc
+
+    _run_proof(lambda: proven_bounds(model, ws, x_inf=centre, **budget),  # type: ignore[arg-type]
+               f"proving bounds for {model.name} over the box", budget, as_json, quiet,
+               spec_error=spec_error, singular=lambda exc: f"{exc}{_box_hint(spec, workspace)}")
+
+
+def _prove6(arm: Any, box: Any, budget: dict[str, float], as_json: bool, quiet: bool) -> None:
+    """``bounds --dof 6 --proof``: proven 6×6 bounds over the pose box, or the best proven so far."""
+    from lyapforce.plant.proof6 import proven_pose_bounds
+
+    flags = {"workspace.orientation_box": "--orientation-box", "workspace": "--workspace",
+             "tol": "--tol", "time_limit": "--time-limit", "max_boxes": "--max-boxes"}
+    _run_proof(lambda: proven_pose_bounds(arm, box, **budget),  # type: ignore[arg-type]
+               f"proving 6-DOF bounds for {arm.name} over the pose box", budget, as_json, quiet,
+               spec_error=lambda exc: fail(f"{flags.get(exc.field, exc.field)}: {exc.message}"),
+               singular=str)
+
+
+def _run_proof(prove: Callable[[], Any], label: str, budget: dict[str, float], as_json: bool, quiet: bool,
+               *, spec_error: Callable[[SpecError], None], singular: Callable[[Exception], str]) -> None:
+    """Check the budget, announce, run ``prove`` and print its result (both arm models' proofs).
+
+    A proof out of budget prints its valid, looser bounds (``complete: false`` with ``--json``)
+    and exits :data:`EXIT_PROOF_INCOMPLETE`; a budget refused before any work names its flag.
+    """
+    from lyapforce.plant.proof import (
+        BUDGET_HINT,
         DEFAULT_MAX_BOXES,
         DEFAULT_TIME_LIMIT,
         check_budget,
-        proven_bounds,
     )
 
     try:  # before any work (and before the line announcing it)
@@ -472,74 +504,27 @@ def _prove(
         fail(f"--{exc.field.replace('_', '-')}: {exc.message}")
     if not (quiet or as_json):
         typer.echo(
-            f"proving bounds for {model.name} over the box (budget {budget.get('time_limit', DEFAULT_TIME_LIMIT):g} s, "
+            f"{label} (budget {budget.get('time_limit', DEFAULT_TIME_LIMIT):g} s, "
             f"{budget.get('max_boxes', DEFAULT_MAX_BOXES):d} boxes)...",
             err=True,
         )
     try:
-        result = proven_bounds(model, ws, x_inf=centre, **budget)  # type: ignore[arg-type]
+        result = prove()
     except SpecError as exc:
-        if exc.field in ("x_inf", "tol", "time_limit", "max_boxes"):
-            fail(f"--{exc.field.replace('_', '-')}: {exc.message}")
-        raise
+        spec_error(exc)
+        return
     except SingularWorkspaceError as exc:
-        fail(f"{exc}{_box_hint(spec, workspace)}")
+        fail(singular(exc))
         return
     except ProofBudgetError as exc:
         # Valid proven bounds, looser than asked: reported as such, never as a full proof.
         if as_json and exc.partial is not None:
             emit_json(proven_bounds_document(exc.partial, complete=False, error=str(exc)))
-        from lyapforce.plant.proof import BUDGET_HINT
-
         text = str(exc).replace(BUDGET_HINT, "raise --time-limit or --max-boxes, loosen --tol, or shrink the box")
         fail(text, EXIT_PROOF_INCOMPLETE)
         return
     if as_json:
         emit_json(proven_bounds_document(result, complete=True))
-    else:
-        typer.echo(result.summary())
-
-
-def _prove6(arm: Any, box: Any, budget: dict[str, float], as_json: bool, quiet: bool) -> None:
-    """``bounds --dof 6 --proof``: proven 6×6 bounds over the pose box, or the best proven so far."""
-    from lyapforce.plant.proof import DEFAULT_MAX_BOXES, DEFAULT_TIME_LIMIT, check_budget
-    from lyapforce.plant.proof6 import proven_pose_bounds
-
-    try:  # before any work (and before the line announcing it)
-        check_budget(**budget)  # type: ignore[arg-type]
-    except SpecError as exc:
-        fail(f"--{exc.field.replace('_', '-')}: {exc.message}")
-    if not (quiet or as_json):
-        typer.echo(
-            f"proving 6-DOF bounds for {arm.name} over the pose box (budget "
-            f"{budget.get('time_limit', DEFAULT_TIME_LIMIT):g} s, {budget.get('max_boxes', DEFAULT_MAX_BOXES):d} boxes)...",
-            err=True,
-        )
-    flags = {"workspace.orientation_box": "--orientation-box", "workspace": "--workspace",
-             "tol": "--tol", "time_limit": "--time-limit", "max_boxes": "--max-boxes"}
-    try:
-        result = proven_pose_bounds(arm, box, **budget)  # type: ignore[arg-type]
-    except SpecError as exc:
-        fail(f"{flags.get(exc.field, exc.field)}: {exc.message}")
-        return
-    except SingularWorkspaceError as exc:
-        fail(str(exc))
-        return
-    except ProofBudgetError as exc:
-        # Valid proven bounds, looser than asked: reported as such, never as a full proof.
-        if as_json and exc.partial is not None:
-            doc = exc.partial.document()
-            doc.update(complete=False, error=str(exc))
-            emit_json(doc)
-        from lyapforce.plant.proof import BUDGET_HINT
-
-        text = str(exc).replace(BUDGET_HINT, "raise --time-limit or --max-boxes, loosen --tol, or shrink the box")
-        fail(text, EXIT_PROOF_INCOMPLETE)
-        return
-    if as_json:
-        doc = result.document()
-        doc["complete"] = True
-        emit_json(doc)
     else:
         typer.echo(result.summary())
 

@@ -289,6 +289,14 @@ def check_command(
         typer.echo(render_check(res, per_unit_stiffness=stiffness is None, m=6 if six else 3))
         typer.echo("")
         typer.echo(render_linearized(lin))
+        if problem is not None and float(prob.simulation.sample_period) > 0:
+            # check answers the continuous-time theorem only: say what of the problem it left out
+            from lyapforce.analysis.digital_loop import DigitalLoop
+
+            typer.echo("")
+            loop = DigitalLoop.from_problem(prob).describe().rstrip(".")
+            typer.echo(f"not checked here, the problem's {loop} (`lyapforce envelope` or `lyapforce tune` "
+                       "answer it).")
     if not res.certified:
         raise typer.Exit(EXIT_NOT_CERTIFIED)
 

@@ -368,7 +368,10 @@ class ProvenBounds:
             row("σ_min(J)", "m/rad" if self.coordinates == "joint" else "m/m", self.sigma_min_J, self.sampled_sigma_min_J, self.gap_sigma_min_J, ">="),
             f"  workspace    {list(w.lower)} .. {list(w.upper)} m, e_max = {self.e_max:g} m",
         ]
-        if self.error_ball_inside is None:
+        if self.error_ball_inside is None and self.pose is not None:
+            lines.append("  error ball   not checked (the error-ball check is not offered for 6-DOF bounds yet: "
+                         "keep e_max within the pose box yourself)")
+        elif self.error_ball_inside is None:
             lines.append("  error ball   not checked (no equilibrium x∞ given)")
         else:
             lines.append(
@@ -1158,6 +1161,13 @@ def _split(plant: _ChainPlant | _PointPlant, b: _Box) -> tuple[np.ndarray, np.nd
     return b.lo.copy(), hi1, lo2, b.hi.copy()
 
 
+def _unbounded_text(boxes: list[_Box]) -> str:
+    """Why a search out of budget has no bounds to give: the boxes still without an enclosure."""
+    open_ = sum(b.enc is None for b in boxes)
+    return (f", and no bound is proved yet: {open_} of its {len(boxes)} boxes still have no enclosure "
+            "(too wide for the interval arithmetic, or a Jacobian that may be singular in them)")
+
+
 def _partial(s: _Search, boxes: list[_Box]) -> ProvenBounds | None:
     """The valid bounds over ``boxes`` when a budget ends the search (None if some box is unbounded)."""
     if not boxes or any(b.enc is None for b in boxes) or not s.att.known:
@@ -1214,10 +1224,11 @@ def _branch_and_bound(s: _Search, max_boxes: int, time_limit: float) -> list[_Bo
         if s.count >= max_boxes or time.perf_counter() > deadline:
             rest = done + [b] + [e[2] for e in heap]
             what = f"box budget ({max_boxes} boxes)" if s.count >= max_boxes else f"time limit ({time_limit:g} s)"
+            partial = _partial(s, rest)
             raise ProofBudgetError(
                 f"{robot.name}: the {what} ran out before every bound was within {100 * tol:g} % "
-                f"of the attained value; {BUDGET_HINT}.",
-                partial=_partial(s, rest),
+                f"of the attained value{_unbounded_text(rest) if partial is None else ''}; {BUDGET_HINT}.",
+                partial=partial,
             )
         if float(np.max(b.hi - b.lo)) < min_width:
             if b.enc is None or b.sigma <= 0.0:

@@ -647,7 +647,7 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
 
     failed = [ln for ln in lines if ln["ok"] is False]
     if job.certified and not failed:
-        headline = "CERTIFIED: every answer below holds"
+        headline = "CERTIFIED: every answer below passes (each says what it rests on)"
     elif job.certified:
         headline = (f"CERTIFIED in contact, but {len(failed)} of {len(lines)} answers fail "
                     f"({', '.join(ln['question'] for ln in failed)})")
