@@ -498,10 +498,7 @@ def approach_speed_max(
     """
     T, start_offset, sensor, controller = task.T, task.start_offset, task.sensor, task.controller
     cs = controller or ControllerSpec()
-    lam_min, lam_max, _ = inertia_range(bounds)
-    betas = _grid(lam_min, lam_max, 3)
-    ks = _grid(float(stiffness[0]), float(stiffness[1]), 3)
-    BB, KK = (a.ravel() for a in np.meshgrid(betas, ks, indexing="ij"))
+    betas, ks, BB, KK = _approach_grid(bounds, stiffness)
     ng = BB.size
 
     def run(vs: np.ndarray) -> tuple[ApproachRuns, np.ndarray]:
@@ -623,16 +620,22 @@ def approach_at_speed(
     -------
     ApproachAtSpeed
     """
-    lam_min, lam_max, _ = inertia_range(bounds)
-    BB, KK = (a.ravel() for a in np.meshgrid(_grid(lam_min, lam_max, 3),
-                                             _grid(float(stiffness[0]), float(stiffness[1]), 3),
-                                             indexing="ij"))
+    _, _, BB, KK = _approach_grid(bounds, stiffness)
     res = approach_runs(gains, BB, KK, np.full(BB.size, float(speed)),
                         task=replace(task, controller=task.controller or ControllerSpec()))
     pk = np.where(np.isfinite(res.peak_force), res.peak_force, np.inf)
     j = int(np.argmax(pk))
     return ApproachAtSpeed(float(speed), float(pk[j]), int(np.sum(res.lost_contact)), int(BB.size),
                            float(BB[j]), float(KK[j]))
+
+
+def _approach_grid(bounds: PlantBounds, stiffness: tuple[float, float]) -> tuple[np.ndarray, ...]:
+    """The 3 × 3 (β, k) grid of the approach runs: its axes and the flattened pairs ``BB, KK``."""
+    lam_min, lam_max, _ = inertia_range(bounds)
+    betas = _grid(lam_min, lam_max, 3)
+    ks = _grid(float(stiffness[0]), float(stiffness[1]), 3)
+    BB, KK = (a.ravel() for a in np.meshgrid(betas, ks, indexing="ij"))
+    return betas, ks, BB, KK
 
 
 def _block(res: ApproachRuns, i: int, ng: int) -> slice:
