@@ -71,3 +71,23 @@ def test_check_of_a_digital_problem_says_the_digital_loop_was_not_checked():
     assert "100 Hz second-order" in last and "2-sample sensor delay" in last and "lyapforce envelope" in last
     r = runner.invoke(app, ["check", "--kp", "5000", "--kd", "500", "--kf", "0", "--ki", "4.83", *BOUNDS])
     assert "not checked here" not in r.stdout
+
+
+def test_check_json_says_when_the_error_ball_leaves_the_box(tmp_path):
+    """The certificate rests on bounds sampled over the workspace box; when the theorem's error
+    ball around the equilibrium leaves that box, ``check --json`` says so in
+    ``bounds.error_ball_outside`` (a script gating on ``certified`` alone would not see the
+    warning, which goes to stderr), and the key is null on the default's box (both sides)."""
+    from pathlib import Path
+
+    default = (Path(__file__).resolve().parents[1] / "examples" / "default.toml").read_text()
+    assert "e_max = 0.05" in default
+    gains = ["--kp", "5000", "--kd", "500", "--kf", "0", "--ki", "4"]
+    wide = tmp_path / "wide.toml"
+    wide.write_text(default.replace("e_max = 0.05", "e_max = 0.2"))
+    doc = _check(str(wide), *gains)
+    assert doc["certified"] is True
+    assert "leaves the workspace box" in doc["bounds"]["error_ball_outside"]
+    inside = tmp_path / "inside.toml"
+    inside.write_text(default)
+    assert _check(str(inside), *gains)["bounds"]["error_ball_outside"] is None

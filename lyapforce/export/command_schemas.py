@@ -50,8 +50,13 @@ def _bounds_block(*, full: bool = True) -> dict[str, Any]:
     extra: dict[str, Any] = {"kind": _enum(BoundsKind), "coordinates": {"type": "object"}}
     if full:
         extra.update(proven={"type": "boolean"}, branches=_STRINGS,
-                     extreme_branches=obj({k: {"type": ["string", "null"]} for k in _EXTREMES}))
-    return with_properties(dataclass_schema(PlantBounds), optional=("coordinates",), **extra)
+                     extreme_branches=obj({k: {"type": ["string", "null"]} for k in _EXTREMES}),
+                     error_ball_outside={"type": ["string", "null"],
+                                         "description": "why the theorem's error ball around the task's "
+                                                        "equilibrium leaves the box the bounds cover; null "
+                                                        "when it does not"})
+    return with_properties(dataclass_schema(PlantBounds), optional=("coordinates", "error_ball_outside"),
+                           **extra)
 
 
 def _design() -> dict[str, Any]:

@@ -70,7 +70,9 @@ def bounds_json(pb: Any) -> dict[str, Any]:
     and ``proven`` (whether the kind is given, exact or proven, not an estimate);
     ``extreme_branches``, the IK branch each of ``lambda_min``, ``lambda_max``, ``phi`` and
     ``sigma_min_J`` comes from (null where the bounds have no branch: given bounds), and
-    ``branches``, the branches the worst case was taken over.
+    ``branches``, the branches the worst case was taken over; ``error_ball_outside``, the note
+    saying that the theorem's error ball leaves the box the bounds were sampled over (null when
+    it does not).
 
     Parameters
     ----------
@@ -91,7 +93,10 @@ def bounds_json(pb: Any) -> dict[str, Any]:
         where = {k: None if at is None else at.branch for k, at in ats.items()}
         names = [] if res is None else [b.name for b in res.branches]
     out = {**to_dict(pb.plant), "kind": str(pb.kind), "proven": pb.kind.proved,
-           "extreme_branches": where, "branches": names}
+           "extreme_branches": where, "branches": names,
+           # the theorem's error ball leaving the box the bounds cover (the certificate then
+           # covers the motion only while it stays in the box): null when it does not
+           "error_ball_outside": getattr(pb, "ball_outside", "") or None}
     if res is not None and getattr(res, "coordinates", None) is not None:  # 6-DOF: x = (p, L·φ), L, R₀
         out["coordinates"] = res.coordinates
     return out

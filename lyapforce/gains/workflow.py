@@ -74,12 +74,18 @@ class ProblemBounds:
     proof : ProvenBounds or None
         The proof (:func:`lyapforce.plant.proof.proven_bounds`: sampled values beside the proven
         ones, gaps, boxes, time, branches) when ``workspace.method = "proven"``.
+    ball_outside : str
+        For bounds sampled over a ``[workspace]``: the note saying that the theorem's error ball
+        ``‖x − x∞‖ ≤ e_max`` around the task's equilibrium leaves the box (the bounds then do not
+        cover the whole motion the theorem allows); ``""`` when it does not, or when there is no
+        workspace (proven bounds refuse such a box).
     """
 
     plant: PlantBounds
     kind: BoundsKind
     result: BoundsResult
     proof: ProvenBounds | None = None
+    ball_outside: str = ""
 
 
 @dataclass(frozen=True, eq=False)
@@ -196,12 +202,13 @@ def problem_bounds(problem: Problem, *, show_progress: bool | None = None) -> Pr
 
     result = plant_bounds_for(problem, show_progress=show_progress)
     plant = problem.bounds if problem.bounds is not None else result.to_plant_bounds()
+    outside = ""
     if problem.bounds is None and problem.workspace is not None:
         outside = _ball_outside_note(problem)
         if outside:
             warnings.warn(outside, BoundsCoverageWarning, stacklevel=2)
             result = replace(result, notes=(*result.notes, outside))
-    return ProblemBounds(plant=plant, kind=BoundsKind(result.kind), result=result)
+    return ProblemBounds(plant=plant, kind=BoundsKind(result.kind), result=result, ball_outside=outside)
 
 
 def _ball_outside_note(problem: Problem) -> str:
