@@ -986,11 +986,11 @@ def _side_by_side(
     plan = _envelope_plan(problem, made, settings, env_notes)
     parts = () if plan is None else plan.parts
     tasks.extend(("envelope", lambda nt, part=part: _envelope_part(part)) for _, part in parts)
-    # Longest first, so that two processes finish together (on the default problem, s: the
-    # envelope's stiffness part 2.4, beyond 2.4, its approach and comparison parts 1.4 each,
-    # each run 0.3).
+    # Longest first, so that two processes finish together: on the default problem the
+    # envelope's stiffness part and beyond take the longest, then its other parts, then the runs.
     ne = len(parts)
-    order = [*range(nr + 1, nr + 1 + min(ne, 1)), nr, *range(nr + 2, nr + 1 + ne), *range(nr)]
+    env_tasks = list(range(nr + 1, nr + 1 + ne))
+    order = [*env_tasks[:1], nr, *env_tasks[1:], *range(nr)]
 
     def task(i: int) -> tuple[Any, list[str], float]:
         t0 = time.perf_counter()
@@ -1001,10 +1001,9 @@ def _side_by_side(
     done = dict(zip(order, fork_map(task, [(i,) for i in order]), strict=True))
     processes = fork_workers(len(order))
     runs = tuple(done[i][0] for i in range(nr))
-    env_idx = range(nr + 1, nr + 1 + ne)
-    envelope = _envelope_result(problem, plan, [done[i][0] for i in env_idx], settings, env_notes)
+    envelope = _envelope_result(problem, plan, [done[i][0] for i in env_tasks], settings, env_notes)
     timings = [("simulations", sum(done[i][2] for i in range(nr))), ("beyond", done[nr][2]),
-               ("envelope", sum(done[i][2] for i in env_idx))]
+               ("envelope", sum(done[i][2] for i in env_tasks))]
     notes = [n for i in range(nr + 1) for n in done[i][1]] + env_notes
     return runs, done[nr][0], envelope, timings, notes, processes
 

@@ -469,18 +469,19 @@ def test_envelope_that_cannot_be_computed_is_none_with_a_note(job: JobResult, mo
 
 def test_the_job_envelope_side_by_side_is_the_envelope_one_after_another(job: JobResult):
     """The job runs the envelope's parts in forked workers; the result is the envelope
-    computed in this process, part after part (every field of its document)."""
-    from lyapforce.gains.envelope import envelope
-
-    assert job.side_by_side.processes >= 1 and job.envelope is not None
-    here = envelope(jobmod_envelope_problem(job), design=job.design, confirm=QUICK.envelope_confirm)
-    assert here.to_dict() == job.envelope.to_dict()
-
-
-def jobmod_envelope_problem(job: JobResult):
+    computed in this process, part after part (every field of its document). The parts are also
+    run here in three forked workers (forced, whatever the CPU count): their results come back
+    through pickling and assemble into the same document."""
     import lyapforce.job as jobmod
+    from lyapforce.gains.envelope import envelope, envelope_plan
+    from lyapforce.runtime.forkmap import fork_map
 
-    return jobmod._envelope_problem(job.problem, QUICK)
+    problem = jobmod._envelope_problem(job.problem, QUICK)
+    here = envelope(problem, design=job.design, confirm=QUICK.envelope_confirm)
+    assert job.envelope is not None and here.to_dict() == job.envelope.to_dict()
+    plan = envelope_plan(problem, design=job.design, confirm=QUICK.envelope_confirm)
+    forked = fork_map(lambda i: plan.parts[i][1](), [(i,) for i in range(len(plan.parts))], workers=3)
+    assert plan.assemble(forked).to_dict() == here.to_dict()
 
 
 def _only_the_design_stages(monkeypatch: pytest.MonkeyPatch) -> None:

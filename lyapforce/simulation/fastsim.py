@@ -1263,10 +1263,7 @@ def ensure_loaded(digital: bool | None = None) -> float:
     todo = tuple(k for k in kinds if not _LOADED[k])
     if not todo:
         return 0.0
-    spent = warm_up(todo)
-    for k in todo:
-        _LOADED[k] = True
-    return spent
+    return warm_up(todo)  # it marks what it loaded
 
 
 def warm_up(kernels: tuple[str, ...] = ("digital", "continuous")) -> float:
