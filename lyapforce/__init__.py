@@ -6,8 +6,9 @@ force/position control scheme for robot manipulators*: the parallel law (16)
 its Lyapunov proof, eqs. (26)-(43).
 
 The public names below are re-exported lazily (PEP 562): ``import lyapforce`` loads
-only the errors and the specifications; sympy, cvxpy, Pinocchio, python-control and
-matplotlib are imported by the first use of a name that needs them.
+only the errors (not numpy: ``lyapforce --help`` imports no more than that and typer); the
+specifications, sympy, cvxpy, Pinocchio, python-control and matplotlib are imported by the
+first use of a name that needs them.
 """
 
 from __future__ import annotations
@@ -32,22 +33,6 @@ from lyapforce.errors import (  # noqa: E402 - cheap, always loaded
     SolverInaccurateWarning,
     SpecError,
     WorkLimitError,
-)
-from lyapforce.spec import (  # noqa: E402
-    DesignSpec,
-    Environment,
-    GainLimits,
-    Gains,
-    PlantBounds,
-    Problem,
-    Range,
-    RobotSpec,
-    SimulationSpec,
-    Task,
-    Workspace,
-    default_problem,
-    load_problem,
-    problem_from_dict,
 )
 
 #: Submodule → the names it provides, imported on first attribute access.

@@ -4,6 +4,11 @@ Each command lives in its own module of this package and registers itself throug
 ``register(app)`` function; this module only assembles them and maps errors to exit
 codes (0 success, 2 usage or input error, 1 for an unexpected failure, 130 interrupted,
 143 stopped by SIGTERM).
+
+A command's module is imported the first time the command is looked up (:class:`_Commands`),
+so that ``lyapforce --help`` imports none of them and ``lyapforce check`` only ``check``'s:
+the command list of ``--help`` is printed from :data:`COMMANDS`, the one home of each
+command's one-line summary (the command's own ``--help`` shows its whole docstring).
 ``lyapforce --force COMMAND`` lifts the work caps of :mod:`lyapforce.runtime.limits`. A usage error
 found by the parser (an unknown option, a value that is not a number) is one line
 ``error: ...`` on stderr with exit code 2, as every other input error is.
@@ -13,19 +18,34 @@ from __future__ import annotations
 
 import contextlib
 import importlib
-from collections.abc import Iterator
+from collections.abc import Iterator, MutableMapping
 from typing import Any
 
 import typer
 from typer.core import TyperGroup
 
+from lyapforce.cli._codes import EXIT_CODES_TEXT as _EXIT_CODES_TEXT
+
 __all__ = ["app", "main"]
 
+#: Each command's one-line summary (what ``lyapforce --help`` lists), in the order they appear
+#: there; the command of that name is in the module of that name in this package.
+COMMANDS = {
+    "derive": "Rebuild the paper's proof symbolically; print the errata table.",
+    "check": "Check gains against the derived conditions (41)-(43).",
+    "tune": "Design certified gains (force-loop rate, then dissipation margin).",
+    "repair": "The nearest certified gains to given ones.",
+    "bounds": "λ_m, λ_M and Φ of an arm over a workspace box (28), (37).",
+    "simulate": "Simulate the arm in contact under the designed or given gains.",
+    "envelope": "Stiffness and approach-speed limits of the gains and loop.",
+    "campaign": "Run many simulations over stiffness, tilt, payload and start.",
+    "report": "Run the main job and write its report (HTML, PDF, report.json).",
+    "export": "Export the certified controller (C, Python) or its parameters.",
+    "validate": "Check a problem file without running anything.",
+}
+
 #: Command modules, in the order their commands appear in ``--help``.
-COMMAND_MODULES = (
-    "derive", "check", "tune", "repair", "bounds", "simulate", "envelope", "campaign", "report", "export",
-    "validate",
-)
+COMMAND_MODULES = tuple(COMMANDS)
 
 
 #: click's ``UsageError`` as defined by the click that typer runs on (recent typers vendor their
@@ -72,12 +92,65 @@ def _plain_usage_errors() -> Iterator[None]:
         raise _PlainUsageError(_usage_message(exc), exc.ctx) from None
 
 
+class _Commands(MutableMapping):
+    """The group's ``name -> click command`` table; a command is built, and its module imported,
+    the first time it is looked up (click's ``get_command``, or any access to its entry)."""
+
+    def __init__(self, loaded: dict[str, Any]) -> None:
+        self._loaded = dict(loaded)
+
+    def __getitem__(self, name: str) -> Any:
+        if name not in self._loaded:
+            if name not in COMMANDS:
+                raise KeyError(name)
+            self._loaded[name] = _build_command(name)
+        return self._loaded[name]
+
+    def __setitem__(self, name: str, cmd: Any) -> None:
+        self._loaded[name] = cmd
+
+    def __delitem__(self, name: str) -> None:
+        del self._loaded[name]
+
+    def __iter__(self) -> Iterator[str]:
+        yield from COMMANDS
+        yield from (name for name in self._loaded if name not in COMMANDS)
+
+    def __len__(self) -> int:
+        return len(COMMANDS) + sum(name not in COMMANDS for name in self._loaded)
+
+    def __contains__(self, name: object) -> bool:
+        return name in COMMANDS or name in self._loaded
+
+
+def _build_command(name: str) -> Any:
+    """The click command ``name``, from its module's ``register`` (the exit codes at its foot)."""
+    import typer.main
+
+    sub = typer.Typer(add_completion=False, pretty_exceptions_enable=False, rich_markup_mode=None)
+    importlib.import_module(f"{__name__}.{name}").register(sub)
+    (info,) = sub.registered_commands
+    info.epilog = _EXIT_CODES_TEXT if not info.epilog else f"{info.epilog}\n\n{_EXIT_CODES_TEXT}"
+    info.short_help = COMMANDS[name]
+    return typer.main.get_command_from_info(info, pretty_exceptions_short=app.pretty_exceptions_short,
+                                            rich_markup_mode=None)
+
+
 class _Group(TyperGroup):
     """The command group: usage errors of the group and of every command, as one line.
 
     Click raises them while parsing the group's arguments (:meth:`make_context`) and, for a
-    command, inside :meth:`invoke`; both are wrapped.
+    command, inside :meth:`invoke`; both are wrapped. Its commands are built when looked up
+    (:class:`_Commands`), and its help lists them from :data:`COMMANDS` without building them.
     """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.commands = _Commands(self.commands)  # type: ignore[assignment]
+
+    def format_commands(self, ctx: Any, formatter: Any) -> None:
+        with formatter.section("Commands"):
+            formatter.write_dl(list(COMMANDS.items()))
 
     def make_context(self, info_name: str | None, args: list[str], parent: Any = None,
                      **extra: Any) -> Any:
@@ -100,14 +173,7 @@ app = typer.Typer(
     rich_markup_mode=None,
 )
 
-for _name in COMMAND_MODULES:
-    importlib.import_module(f"{__name__}.{_name}").register(app)
-
 # One statement of the exit codes, at the foot of every command's --help (and docs/cli.rst).
-from lyapforce.cli._common import EXIT_CODES_TEXT as _EXIT_CODES_TEXT  # noqa: E402
-
-for _cmd in app.registered_commands:
-    _cmd.epilog = _EXIT_CODES_TEXT if not _cmd.epilog else f"{_cmd.epilog}\n\n{_EXIT_CODES_TEXT}"
 app.info.epilog = _EXIT_CODES_TEXT
 
 
@@ -145,10 +211,10 @@ def main() -> None:
     import signal
     import sys
 
-    from lyapforce.cli import _common
+    from lyapforce.cli import _codes
     from lyapforce.runtime import interrupt as _interrupt
 
-    _common.IGNORE_SIGINT_WHEN_ENDING = True
+    _codes.IGNORE_SIGINT_WHEN_ENDING = True
     _interrupt.catch_sigterm()  # SIGTERM: the clean-up of a Ctrl-C, then exit 143
     try:
         try:
@@ -157,14 +223,14 @@ def main() -> None:
         except KeyboardInterrupt:  # outside a command's body
             signal.signal(signal.SIGINT, signal.SIG_IGN)
         except SystemExit as exc:
-            if exc.code not in (_common.INTERRUPTED, _common.TERMINATED):
+            if exc.code not in (_codes.INTERRUPTED, _codes.TERMINATED):
                 raise
     except KeyboardInterrupt:  # a second Ctrl-C in the first one's handling: that was enough
         pass
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     term = _interrupt.terminated()
-    if not _common.interrupt_reported:  # typer turns an interrupt outside the body into exit 130
+    if not _codes.interrupt_reported:  # typer turns an interrupt outside the body into exit 130
         sys.stderr.write("error: terminated.\n" if term else "error: interrupted.\n")
     _end_helpers()
     for stream in (sys.stdout, sys.stderr):
@@ -172,7 +238,7 @@ def main() -> None:
             stream.flush()
         except (OSError, ValueError):
             pass
-    os._exit(_common.TERMINATED if term else _common.INTERRUPTED)
+    os._exit(_codes.TERMINATED if term else _codes.INTERRUPTED)
 
 
 def _end_helpers(timeout: float = 0.5) -> None:

@@ -48,6 +48,7 @@ from lyapforce.status import BoundsKind
 
 __all__ = [
     "guarded", "emit_json", "fail", "load_problem_arg", "output_path", "USAGE_ERROR", "INTERRUPTED",
+    "TERMINATED", "EXIT_MET", "EXIT_NOT_MET", "EXIT_INCOMPLETE", "EXIT_TERMINATED", "EXIT_CODES_TEXT",
     "BROKEN_PIPE", "num", "ProblemArg", "GivenGainsProblemArg", "KpOpt", "KdOpt", "KfOpt", "KiOpt", "LambdaMaxOpt", "PhiOpt",
     "LambdaMinOpt", "KMinOpt", "KMaxOpt", "JsonFlag", "QuietFlag", "IntegralOpt", "IntegralLimitOpt",
     "ContactThresholdOpt", "INTEGRAL_HELP", "Overrides", "override_flags", "stage", "gains_text", "design_gains_text", "rows_text", "solver_lines",
@@ -55,19 +56,18 @@ __all__ = [
     "CONTROLLER_FLAGS", "controller_flag_error", "FLAG_FIELDS", "flag_for",
 ]
 
-#: Exit code for usage and input errors (bad flags, bad values, bad files).
-USAGE_ERROR = 2
-#: Exit codes, the same for every command: 0 met/certified, 1 not met or not certified
-#: (including requirements that no gains satisfy), 2 bad input, 3 incomplete (a budget ran
-#: out), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
-EXIT_MET = 0
-EXIT_NOT_MET = 1
-EXIT_INCOMPLETE = 3
-EXIT_TERMINATED = 143
-#: The exit codes in words, for every command's ``--help`` epilog and docs/cli.rst.
-EXIT_CODES_TEXT = ("Exit codes: 0 met / certified; 1 not met or not certified (also when no gains "
-                   "within the limits meet the requirements); 2 bad input; 3 incomplete (a budget "
-                   "ran out); 130 interrupted; 143 terminated.")
+from lyapforce.cli import _codes  # noqa: E402 - the codes and the ending state live there
+from lyapforce.cli._codes import (  # noqa: E402
+    BROKEN_PIPE,
+    EXIT_CODES_TEXT,
+    EXIT_INCOMPLETE,
+    EXIT_MET,
+    EXIT_NOT_MET,
+    EXIT_TERMINATED,
+    INTERRUPTED,
+    TERMINATED,
+    USAGE_ERROR,
+)
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -96,12 +96,6 @@ def fail(message: str, code: int = USAGE_ERROR) -> None:
     typer.echo(f"error: {message}", err=True)
     raise typer.Exit(code)
 
-
-#: Exit code of an interrupted command (128 + SIGINT, as shells report it).
-INTERRUPTED = 130
-#: Exit code when stdout is closed early (``lyapforce check --json | head -1``): 128 + SIGPIPE,
-#: what a Unix tool killed by the signal reports; nothing is printed.
-BROKEN_PIPE = 141
 
 # Warnings a user cannot act on (library deprecations) are not recorded at all.
 _IGNORED = (DeprecationWarning, PendingDeprecationWarning, ImportWarning, ResourceWarning)
@@ -138,29 +132,15 @@ def _silence_stdout() -> None:
         pass
 
 
-#: Set by the console script (:func:`lyapforce.cli.main`): once a command ends on an interrupt,
-#: the process exits next, so a second Ctrl-C is ignored rather than cutting the ending short.
-#: Off in-process (tests, notebooks), where the handler is left as it was.
-IGNORE_SIGINT_WHEN_ENDING = False
-#: Whether the line ``error: interrupted.`` has been printed (so that it is printed once).
-interrupt_reported = False
-
-
-#: Exit code of a command stopped by SIGTERM (128 + SIGTERM, as shells report it).
-TERMINATED = 143
-
-
 def _ending_on_interrupt() -> int:
     """Print the one line of an interrupt (Ctrl-C) or a SIGTERM; the exit code to end with."""
-    global interrupt_reported
-    if IGNORE_SIGINT_WHEN_ENDING and threading.current_thread() is threading.main_thread():
+    if _codes.IGNORE_SIGINT_WHEN_ENDING and threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _codes.interrupt_reported = True
     if _interrupt.terminated():
         typer.echo("error: terminated.", err=True)
-        interrupt_reported = True
         return TERMINATED
     typer.echo("error: interrupted.", err=True)
-    interrupt_reported = True
     return INTERRUPTED
 
 
