@@ -15,9 +15,30 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["RobotEntry", "BUILTIN_ROBOTS", "builtin_names", "entry", "URDF_NAME", "URDF_DOFS"]
+__all__ = [
+    "RobotEntry", "BUILTIN_ROBOTS", "builtin_names", "entry", "URDF_NAME", "URDF_DOFS", "WORST_BRANCH",
+    "ARM_BRANCHES", "NO_OFFSET_BRANCHES", "SINGLE_BRANCH", "WRIST_BRANCHES", "ARM6_BRANCHES",
+]
 
 Vec3 = tuple[float, float, float]
+
+#: ``workspace.branch`` meaning "bound every reachable IK branch and keep the worst case".
+WORST_BRANCH = "worst"
+#: Shoulder × elbow branches of an arm whose shoulder has a lateral offset (UR5, Puma 560);
+#: the geometric definition is in :mod:`lyapforce.plant.robots` ("Inverse-kinematics branches").
+ARM_BRANCHES = ("left_up", "left_down", "right_up", "right_down")
+#: The same for an arm without lateral offset (Panda reduced model): front/back is the side
+#: of the waist axis the arm plane faces, by the orientation of the model's joint-2 axis.
+NO_OFFSET_BRANCHES = ("front_up", "front_down", "back_up", "back_down")
+#: The one branch of a model whose IK has a single solution (the point model) or whose
+#: first three joints are not a waist and two parallel joints.
+SINGLE_BRANCH = "single"
+#: Wrist branches of a 6-joint arm (:mod:`lyapforce.plant.operational`): ``noflip`` when
+#: ``(a₄ × a₅) · a₆ > 0`` for the last three joint axes, ``flip`` when ``< 0``.
+WRIST_BRANCHES = ("noflip", "flip")
+#: Shoulder × elbow × wrist branches of a 6-joint arm with a lateral shoulder offset (UR5,
+#: Puma 560 with all six joints): up to eight inverse-kinematics solutions of a pose.
+ARM6_BRANCHES = tuple(f"{b}_{w}" for b in ARM_BRANCHES for w in WRIST_BRANCHES)
 
 
 @dataclass(frozen=True)
@@ -44,6 +65,10 @@ class RobotEntry:
         its own locked joints.
     lock_values : int
         How many ``robot.lock_values`` it takes (0: none accepted).
+    branches : tuple of (int, tuple of str)
+        For each number of active joints offered, the model's inverse-kinematics branches
+        (``workspace.branch``, ``--branch``; besides ``worst``), as its model's
+        ``branch_names`` lists them (a test compares the two).
     description : str
         One sentence on what the model is.
     suggested_box : ((3,), (3,)) or None
@@ -59,6 +84,7 @@ class RobotEntry:
     frames: tuple[str, ...] = ()
     lockable: tuple[str, ...] = ()
     lock_values: int = 0
+    branches: tuple[tuple[int, tuple[str, ...]], ...] = ()
     suggested_box: tuple[Vec3, Vec3] | None = None
 
     @property
@@ -70,6 +96,10 @@ class RobotEntry:
     def default_dof(self) -> int:
         """The number of active joints used when ``robot.dof`` is not given."""
         return self.builders[0][0]
+
+    def branch_names(self, dof: int) -> tuple[str, ...]:
+        """The model's inverse-kinematics branches with ``dof`` active joints (empty: not listed)."""
+        return dict(self.branches).get(dof, ())
 
     def builder(self, dof: int) -> str:
         """The name of the builder of ``dof`` active joints in :mod:`lyapforce.plant.robots`.
@@ -94,6 +124,7 @@ BUILTIN_ROBOTS: tuple[RobotEntry, ...] = (
         frame="tool0",
         lockable=("wrist_1_joint", "wrist_2_joint", "wrist_3_joint"),
         lock_values=3,
+        branches=((3, ARM_BRANCHES), (6, ARM6_BRANCHES)),
         description="Universal Robots UR5 from example-robot-data: three joints with the wrist "
         "locked (position), or all six (position and orientation).",
     ),
@@ -102,6 +133,7 @@ BUILTIN_ROBOTS: tuple[RobotEntry, ...] = (
         title="Franka Panda (reduced)",
         builders=((3, "panda"), (6, "panda_arm6")),
         frame="panda_hand_tcp",
+        branches=((3, NO_OFFSET_BRANCHES), (6, (SINGLE_BRANCH,))),
         description="Franka Emika Panda from example-robot-data reduced to joints 1, 2 and 4 "
         "(position), or made non-redundant with joint 3 locked at 0 rad (position and orientation).",
     ),
@@ -110,6 +142,7 @@ BUILTIN_ROBOTS: tuple[RobotEntry, ...] = (
         title="Puma 560",
         builders=((3, "puma560"), (6, "puma560_arm6")),
         frame="wrist_center",
+        branches=((3, ARM_BRANCHES), (6, ARM6_BRANCHES)),
         description="Unimation Puma 560 built from its published parameters: three joints with "
         "the wrist locked (position), or all six (position and orientation).",
         suggested_box=((0.35, -0.1, 0.1), (0.55, 0.1, 0.2)),
@@ -120,6 +153,7 @@ BUILTIN_ROBOTS: tuple[RobotEntry, ...] = (
         builders=((3, "point"),),
         frame="tool",
         frames=("tool",),
+        branches=((3, (SINGLE_BRANCH,)),),
         description="An analytic Cartesian mechanism with closed-form inertia and exact bounds.",
     ),
 )

@@ -29,6 +29,13 @@ from typing import Any
 import numpy as np
 
 from lyapforce import catalogue
+from lyapforce.catalogue import (  # the branch names are catalogue data; re-exported here
+    ARM6_BRANCHES,
+    ARM_BRANCHES,
+    NO_OFFSET_BRANCHES,
+    SINGLE_BRANCH,
+    WORST_BRANCH,
+)
 from lyapforce.errors import SpecError
 from lyapforce.runtime.io import not_a_file
 
@@ -786,23 +793,6 @@ class RobotSpec:
                                            f"{', '.join(map(repr, known.frames))}.")
 
 
-#: ``workspace.branch`` meaning "bound every reachable IK branch and keep the worst case".
-WORST_BRANCH = "worst"
-#: Shoulder × elbow branches of an arm whose shoulder has a lateral offset (UR5, Puma 560);
-#: the geometric definition is in :mod:`lyapforce.plant.robots` ("Inverse-kinematics branches").
-ARM_BRANCHES = ("left_up", "left_down", "right_up", "right_down")
-#: The same for an arm without lateral offset (Panda reduced model): front/back is the side
-#: of the waist axis the arm plane faces, by the orientation of the model's joint-2 axis.
-NO_OFFSET_BRANCHES = ("front_up", "front_down", "back_up", "back_down")
-#: The one branch of a model whose IK has a single solution (the point model) or whose
-#: first three joints are not a waist and two parallel joints.
-SINGLE_BRANCH = "single"
-#: Wrist branches of a 6-joint arm (:mod:`lyapforce.plant.operational`): ``noflip`` when
-#: ``(a₄ × a₅) · a₆ > 0`` for the last three joint axes, ``flip`` when ``< 0``.
-WRIST_BRANCHES = ("noflip", "flip")
-#: Shoulder × elbow × wrist branches of a 6-joint arm with a lateral shoulder offset (UR5,
-#: Puma 560 with all six joints): up to eight inverse-kinematics solutions of a pose.
-ARM6_BRANCHES = tuple(f"{b}_{w}" for b in ARM_BRANCHES for w in WRIST_BRANCHES)
 #: Every value ``workspace.branch`` (and ``--branch``) accepts.
 BRANCH_NAMES = (WORST_BRANCH, *ARM_BRANCHES, *NO_OFFSET_BRANCHES, SINGLE_BRANCH, *ARM6_BRANCHES)
 _LEGACY_BRANCHES = ("elbow_up", "elbow_down", "any")
@@ -1456,6 +1446,7 @@ class Problem:
             self._check_six_dof()
         else:
             self._refuse_six_dof_keys()
+        self._check_branch()
         self.sensor.check_period(self.simulation.sample_period)
         check_delay_within_run(self.sensor.delay_samples, self.simulation.sample_period,
                                self.simulation.duration)
@@ -1484,6 +1475,23 @@ class Problem:
         if not self.six_dof or self.workspace is None:
             raise SpecError("robot.dof", "a pose box belongs to a 6-DOF problem ([robot] dof = 6 with a [workspace]).")
         return self.workspace.pose_box()
+
+    def _check_branch(self) -> None:
+        """A built-in robot's ``workspace.branch`` is one of its own branches (or ``worst``).
+
+        A URDF model's branches depend on its geometry: they are checked when it is built.
+        """
+        if self.robot is None or self.workspace is None or self.workspace.branch == WORST_BRANCH:
+            return
+        known = catalogue.entry(self.robot.name)
+        own = known.branch_names(self.robot.dof) if known is not None else ()
+        if own and self.workspace.branch not in own:
+            raise SpecError(
+                "workspace.branch",
+                f"{known.title} with {self.robot.dof} joints has no inverse-kinematics branch "
+                f"{shown(self.workspace.branch)}; its branches are {', '.join(own)}, or {WORST_BRANCH} "
+                "(every reachable branch, worst case).",
+            )
 
     def _refuse_six_dof_keys(self) -> None:
         """A 3-DOF problem (or raw bounds) setting a 6-DOF key is refused, naming the key."""

@@ -496,3 +496,41 @@ def test_each_arm_reports_the_joints_its_builder_locked() -> None:
     assert load_urdf(path, "tool0", UR5_LOCK).locked == dict.fromkeys(UR5_LOCK, 0.0)
 
 
+
+
+def test_catalogue_branches_are_the_models_own() -> None:
+    """Each built-in's listed IK branches (what ``validate`` checks ``workspace.branch`` against)
+    equal those of the model it builds, for every number of joints it offers."""
+    from lyapforce.plant.operational import load_arm6
+    from lyapforce.spec import OperationalCoordinates
+
+    coords = OperationalCoordinates(reference_orientation=(math.pi, 0.0, 0.0), length_scale=0.1)
+    for e in BUILTIN_ROBOTS:
+        assert {d for d, _ in e.branches} == set(e.dofs)
+        for dof in e.dofs:
+            spec = RobotSpec(name=e.name, dof=dof)
+            model = load_robot(spec) if dof == 3 else load_arm6(spec, coords)
+            assert e.branch_names(dof) == tuple(model.branch_names), (e.name, dof)
+
+
+@pytest.mark.parametrize("name, dof, good, bad", [
+    ("ur5", 3, "left_down", "left_up_flip"), ("ur5", 6, "left_up_flip", "left_up"),
+    ("panda", 3, "front_up", "left_up"), ("point", 3, "single", "front_up"),
+])
+def test_a_branch_the_robot_lacks_is_refused_at_validation(name: str, dof: int, good: str, bad: str) -> None:
+    """Both sides: the robot's own branch is accepted, another model's is refused naming the field,
+    the robot's branches and ``worst``."""
+    from lyapforce.spec import problem_from_dict
+
+    def doc(branch: str) -> dict:
+        ws = {"lower": [0.35, -0.1, 0.1], "upper": [0.5, 0.1, 0.2], "branch": branch}
+        if dof == 6:
+            ws |= {"reference_orientation": [math.pi, 0.0, 0.0], "orientation_box": [[-0.1, 0.1]] * 3}
+        return {"robot": {"name": name, "dof": dof}, "workspace": ws}
+
+    assert problem_from_dict(doc(good)).workspace.branch == good
+    assert problem_from_dict(doc("worst")).workspace.branch == "worst"
+    with pytest.raises(SpecError, match="workspace.branch") as e:
+        problem_from_dict(doc(bad))
+    entry = next(x for x in BUILTIN_ROBOTS if x.name == name)
+    assert all(b in str(e.value) for b in entry.branch_names(dof)) and "worst" in str(e.value)
