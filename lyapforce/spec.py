@@ -455,7 +455,8 @@ class Gains:
         Damping k_D, N s/m. Must be > 0.
     kf : float
         Proportional force gain k_F, dimensionless. Must be >= 0 (the paper takes
-        k_F > 0; k_F = 0 keeps k'_F = 1 + k_F = 1 and is admitted).
+        k_F > 0; the derivation holds for k_F >= 0, since k_F enters only through
+        k'_F = 1 + k_F, so k_F = 0 is covered).
     ki : float
         Integral force gain k_I, 1/s. Must be > 0: the integral action is what
         removes the force error.

@@ -84,7 +84,9 @@ def _gains(rng: np.random.Generator, lam_M: float, phi: float, satisfy: bool) ->
     nf = numeric_forms()
     for _ in range(50):
         c = 4000
-        g = dict(kp=10 ** rng.uniform(1, 5, c), kd=10 ** rng.uniform(0, 3.5, c), kf=10 ** rng.uniform(-2, 1, c),
+        # a quarter with k_F = 0: the derivation covers k_F >= 0 (its assumption), so must the check
+        kf = np.where(rng.uniform(size=c) < 0.25, 0.0, 10 ** rng.uniform(-2, 1, c))
+        g = dict(kp=10 ** rng.uniform(1, 5, c), kd=10 ** rng.uniform(0, 3.5, c), kf=kf,
                  ki=10 ** rng.uniform(-2, 2, c), rho=10 ** rng.uniform(-2, 1.5, c), k=10 ** rng.uniform(2, 6, c))
         p = dict(lambda_max=np.full(c, lam_M), phi=np.full(c, phi))
         ok41 = nf.conditions["41"](kp=g["kp"], kd=g["kd"], rho=g["rho"], **p)
@@ -101,18 +103,30 @@ def _pack(Bm, D, idx_b, idx_db):
     return [Bm[i, j] for i, j in idx_b], [D[k, i, j] for k, i, j in idx_db]
 
 
+def test_the_derivation_assumes_k_F_nonnegative_only() -> None:
+    """k_F is a nonnegative symbol (not a positive one): every sign the derivation decides, and
+    so its errata table's assumption "k_F >= 0", holds at k_F = 0 too."""
+    from lyapforce.derivation.symbolic import SYMBOLS
+
+    kf = SYMBOLS["kf"]
+    assert kf.is_nonnegative and kf.is_positive is None
+    assert all(SYMBOLS[k].is_positive for k in ("kp", "kd", "ki", "rho", "k"))
+
+
 def test_P_positive_and_Vdot_nonpositive_on_5000_instances(d6) -> None:
     """V̇ = zᵀ core(ẋ) z <= 1e-9·scale and λ_min(P) > 0 for gains satisfying (41)-(43), random
-    z = (ẋ, e, s_n) with the e that (28) bounds; scale = Σ|z_i core_ij z_j|."""
+    z = (ẋ, e, s_n) with the e that (28) bounds; scale = Σ|z_i core_ij z_j|; a quarter of the
+    gains have k_F = 0."""
     P, core, idx_b, idx_db = _numeric(d6)
     rng = np.random.default_rng(2026)
-    done = worst = 0
+    done = worst = kf_zero = 0
     while done < 5000:
         Bm, D, n_p, e, lam_M, phi = _instance(rng)
         g = _gains(rng, lam_M, phi, satisfy=True)
         assert g is not None
         b, db = _pack(Bm, D, idx_b, idx_db)
         gl = [g[k] for k in GAINS]
+        kf_zero += g["kf"] == 0.0
         Pm = np.array(P(b, db, n_p, gl), dtype=float)
         assert np.allclose(Pm, Pm.T)
         assert np.linalg.eigvalsh(Pm)[0] > 0, (g, lam_M, phi)
@@ -129,6 +143,7 @@ def test_P_positive_and_Vdot_nonpositive_on_5000_instances(d6) -> None:
             worst = max(worst, vdot / scale)
             done += 1
     assert done >= 5000
+    assert kf_zero >= 100  # instances, 4 z each
 
 
 def _search(core, P, b, db, n_p, gl, e_dir, D, phi, rng, starts=6):

@@ -15,7 +15,9 @@ Model
   (34)-(36), so any C with the same ``C xdot`` gives the same result.)
 * n is a general unit normal: its components are free symbols and the constraint
   ``n^T n = 1`` is applied by reduction, ``n_3^2 -> 1 - n_1^2 - n_2^2``.
-* k, the gains k_P, k_D, k_F, k_I and the free parameter rho are positive symbols,
+* k, the gains k_P, k_D, k_I and the free parameter rho are positive symbols; k_F is a
+  nonnegative one (the paper takes k_F > 0, but every step holds at k_F = 0: k_F enters only
+  through k'_F = 1 + k_F ≥ 1, and each sign the derivation decides is decided for k_F ≥ 0).
   f_d = f_dn n lies in R(K) as the paper requires.
 
 Every identity is proven by reducing a residual to exactly zero; each proof is kept as a
@@ -84,7 +86,7 @@ class DerivationError(LyapforceError):
 # --------------------------------------------------------------------------- symbols
 _kp = sp.Symbol("k_P", positive=True)
 _kd = sp.Symbol("k_D", positive=True)
-_kf = sp.Symbol("k_F", positive=True)
+_kf = sp.Symbol("k_F", nonnegative=True)
 _ki = sp.Symbol("k_I", positive=True)
 _rho = sp.Symbol("rho", positive=True)
 _lam_M = sp.Symbol("lambda_M", positive=True)
@@ -1079,7 +1081,8 @@ _A_LOCAL = (
 )
 _A_B = "(37) must hold uniformly over the region the motion visits (away from kinematic singularities)"
 _A_C = "C in Christoffel form, or any C with the same C xdot (that is all (34)-(36) use)"
-_A_GAINS = "k > 0, rho > 0 and k_P, k_D, k_F, k_I > 0 (used to divide and to keep pivots positive)"
+_A_GAINS = ("k > 0, rho > 0, k_P, k_D, k_I > 0 and k_F >= 0 (used to divide and to keep pivots positive; "
+            "k_F enters only through 1 + k_F, and the derivation runs with k_F >= 0, so k_F = 0 is covered)")
 
 
 def _equation_table(
