@@ -91,3 +91,23 @@ def test_check_json_says_when_the_error_ball_leaves_the_box(tmp_path):
     inside = tmp_path / "inside.toml"
     inside.write_text(default)
     assert _check(str(inside), *gains)["bounds"]["error_ball_outside"] is None
+
+
+def test_check_text_says_only_motions_in_the_box_are_covered(tmp_path):
+    """The text verdict's ``covers:`` line carries it too (not only the warning on stderr): when
+    the error ball leaves the box, and not on the default's box (both sides)."""
+    from pathlib import Path
+
+    default = (Path(__file__).resolve().parents[1] / "examples" / "default.toml").read_text()
+    gains = ["--kp", "5000", "--kd", "500", "--kf", "0", "--ki", "4"]
+    wide, inside = tmp_path / "wide.toml", tmp_path / "inside.toml"
+    wide.write_text(default.replace("e_max = 0.05", "e_max = 0.2"))
+    inside.write_text(default)
+
+    def covers(path: Path) -> str:
+        r = runner.invoke(app, ["check", str(path), *gains])
+        assert r.exit_code == 0, r.output
+        return next(ln for ln in r.stdout.splitlines() if ln.strip().startswith("covers:"))
+
+    assert "only motions that stay inside the box are covered" in covers(wide)
+    assert "only motions" not in covers(inside)

@@ -844,13 +844,16 @@ def bounds_text(bounds: PlantBounds) -> str:
     return text if bounds.lambda_min is None else f"{text}, λ_m = {num(bounds.lambda_min, 'kg')}"
 
 
-def coverage_text(result: Any, kp: float | None = None) -> str | None:
+def coverage_text(result: Any, kp: float | None = None, ball_outside: str = "") -> str | None:
     """Which arm, box and IK branches a robot's bounds (and so the verdict) cover, in one line.
 
     Parameters
     ----------
     result : BoundsResult
         :attr:`lyapforce.gains.workflow.ProblemBounds.result`.
+    ball_outside : str, optional
+        :attr:`lyapforce.gains.workflow.ProblemBounds.ball_outside`: when the error ball leaves
+        the box, the line says that only motions staying in the box are covered.
 
     Returns
     -------
@@ -876,6 +879,9 @@ def coverage_text(result: Any, kp: float | None = None) -> str | None:
         from lyapforce.plant.bounds import six_dof_text
 
         text += f"; {six_dof_text(coords, kp)}"
+    if ball_outside:
+        text += ("; only motions that stay inside the box are covered: the error ball ‖e‖ ≤ e_max "
+                 "leaves it (the warning says by how much)")
     return text
 
 

@@ -282,7 +282,7 @@ def check_command(
             from lyapforce.gains.region import problem_region
 
             region = problem_region(prob, gains, bounds)
-        covers = None if pb is None else coverage_text(pb.result, gains.kp)
+        covers = None if pb is None else coverage_text(pb.result, gains.kp, pb.ball_outside)
         typer.echo(render_headline(res, lin, stiffness, kind=kind, problem=problem, region=region, covers=covers))
         typer.echo("")
         six = pb is not None and pb.result.coordinates is not None

@@ -75,7 +75,7 @@ def render_headline(run: Design, roa=None, e_max: float | None = None, report: P
     lines = [
         f"verdict: {'CERTIFIED' if run.certified else 'NOT certified'} — {scope.describe()}",
     ]
-    covers = coverage_text(run.bounds.result, run.gains.kp)
+    covers = coverage_text(run.bounds.result, run.gains.kp, run.bounds.ball_outside)
     if covers is not None:
         lines.append(f"  covers: {covers}")
     if roa is not None:
