@@ -78,3 +78,16 @@ def test_divergence_reason_writes_x_infinity():
     reason = _divergence(far, np.zeros(3), np.zeros(3))
     assert reason.endswith("ball around x∞") and "x_inf" not in reason
     assert "speed" in _divergence(np.zeros(3), np.array([2.0 * tol.DIVERGENCE_SPEED, 0.0, 0.0]), np.zeros(3))
+
+
+@pytest.mark.parametrize("command, flag, word", [
+    ("simulate", "--scenario", "scenario"), ("simulate", "--controller", "controller"),
+    ("simulate", "--integrator", "integrator"), ("campaign", "--scenario", "scenario"),
+])
+def test_an_unknown_switch_value_names_its_flag(command, flag, word):
+    """An unknown ``--scenario``/``--controller``/``--integrator`` value names the flag the user
+    typed (it named the option's field, ``scenario:``), before any work is done."""
+    res = runner.invoke(app, [command, flag, "bogus", "-q"])
+    assert res.exit_code == 2
+    line = res.output.strip().splitlines()[-1]
+    assert line.startswith(f"error: {flag}: unknown {word} 'bogus'; choose one of"), line

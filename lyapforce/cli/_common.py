@@ -157,6 +157,7 @@ FLAG_FIELDS = {
     "robot.lock_values": "lock_values", "robot.payload": "payload",
     "workspace.branch": "branch", "workspace.e_max": "e_max", "safety_factor": "safety_factor",
     "design.robustness_min": "robustness",
+    "scenario": "scenario", "controller": "controller", "integrator": "integrator",
 }
 
 
