@@ -140,6 +140,12 @@ def test_worst_covers_every_branch_and_is_their_worst_case(arm: Arm6) -> None:
     assert res.phi == max(b.phi for b in res.branches)
     assert res.sigma_min_J == min(b.sigma_min_J for b in res.branches)
     assert res.coordinates is not None and res.coordinates["length_scale"] == 0.1
+    # the per-branch table's columns line up under their headings with the longest branch name
+    lines = res.summary().splitlines()
+    head = next(i for i, ln in enumerate(lines) if "per branch:" in ln)
+    col = lines[head].index("λ_m (kg)")
+    for ln, b in zip(lines[head + 1:head + 9], res.branches, strict=True):
+        assert ln.split()[0] == b.name and ln.index(f"{b.lambda_min:.6g}") == col, ln
     # λ_m is set by the rotational block's spin inertia over L²: quadrupling L² divides it
     res2 = compute_pose_bounds(arm, dataclasses.replace(
         _box("left_up_noflip"), coordinates=OperationalCoordinates(DOWN.reference_orientation, 0.2),

@@ -241,14 +241,15 @@ class BoundsResult:
                 f"branch {w.branch}; {self.samples} samples, {self.evaluations} evaluations"
             )
         if len(self.branches) > 1 or self.unreachable_branches:
-            lines.append("  per branch:   λ_m (kg)     λ_M (kg)     Φ (kg)       σ_min(J)")
+            w = max(11, *(len(b.name) for b in self.branches), *(len(n) for n in self.unreachable_branches))
+            lines.append(f"  per branch:{'':<{w - 8}}λ_m (kg)     λ_M (kg)     Φ (kg)       σ_min(J)")
             for b in self.branches:
                 lines.append(
-                    f"    {b.name:<11} {b.lambda_min:<12.6g} {b.lambda_max:<12.6g} {b.phi:<12.6g} "
+                    f"    {b.name:<{w}} {b.lambda_min:<12.6g} {b.lambda_max:<12.6g} {b.phi:<12.6g} "
                     f"{b.sigma_min_J:.4g}"
                 )
             for name in self.unreachable_branches:
-                lines.append(f"    {name:<11} not reachable over the whole box (left out)")
+                lines.append(f"    {name:<{w}} not reachable over the whole box (left out)")
         if self.coordinates is not None:
             c = self.coordinates
             lines.append(
