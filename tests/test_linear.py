@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
@@ -168,7 +170,8 @@ def test_certified_region_lies_inside_the_exact_region():
 def test_linearized_verdict_stable_and_unstable():
     good = L.linearized_verdict(Gains(1000, 100, 1, 5), BOUNDS, ENV)
     assert good.stable and good.isotropic_exact and good.max_real_part < 0
-    assert good.samples == (5 + 6 + 40) * 5
+    n = L.LINEAR_SAMPLES  # the one default sample, shared with the decay rate
+    assert good.samples == (n["n_isotropic"] + 6 + n["n_random"]) * n["n_stiffness"] == 511
     # k_D (k_P/k + k'_F) < λ_M k_I at k_max: unstable at B = λ_M I, k = k_max
     bad_gains = Gains(1000, 10, 0.0, 5.0)
     assert not L.isotropic_stable(1000, 10, 0, 5, 5.0, 5e4)
@@ -226,3 +229,16 @@ def test_linearized_verdict_without_lambda_min_says_so():
 def test_bad_input_raises_spec_error(call, match):
     with pytest.raises(SpecError, match=match):
         call()
+
+
+def test_decay_rate_and_verdict_search_the_same_sample():
+    """tune's decay rate and check's linearised verdict report the same count (they printed 511
+    and 255) and, unrefined, the same worst pole (rtol 1e-9), for a tilted plane too."""
+    from lyapforce.analysis.conditions import linearized_decay_rate
+
+    for env in (ENV, dataclasses.replace(ENV, normal=(0.0, 0.6, 0.8))):
+        g = Gains(1000, 100, 1, 5)
+        d = linearized_decay_rate(g, BOUNDS, env)
+        v = L.linearized_verdict(g, BOUNDS, env, refine=False)
+        assert d.samples == v.samples == 511
+        assert v.max_real_part == pytest.approx(-d.rate, rel=1e-9)

@@ -53,6 +53,7 @@ __all__ = [
     "assumed_lambda_min",
     "inertia_range",
     "inertia_samples",
+    "LINEAR_SAMPLES",
     "unit_normal",
     "plane_frame",
     "inertia_matrix",
@@ -299,13 +300,21 @@ def inertia_matrix(B: Any) -> np.ndarray:
     return Bm
 
 
+#: The one sample of (B, k) the linearised loop's searches evaluate by default: isotropic βI
+#: on a grid of ``n_isotropic`` points, the six aligned vertices, ``n_random`` random unaligned
+#: B, times a geometric grid of ``n_stiffness`` stiffnesses (7 × 73 = 511 pairs). The decay rate
+#: (:func:`lyapforce.analysis.conditions.linearized_decay_rate`) and the stability verdict
+#: (:func:`lyapforce.analysis.linear.linearized_verdict`) take it, so they report the same count.
+LINEAR_SAMPLES = {"n_isotropic": 7, "n_random": 60, "n_stiffness": 7}
+
+
 def inertia_samples(
     lambda_min: float,
     lambda_max: float,
     normal: Any = (0.0, 0.0, 1.0),
     *,
-    n_isotropic: int = 5,
-    n_random: int = 40,
+    n_isotropic: int = LINEAR_SAMPLES["n_isotropic"],
+    n_random: int = LINEAR_SAMPLES["n_random"],
     seed: int = 0,
 ) -> list[np.ndarray]:
     """Inertias within ``λ_m I ⪯ B ⪯ λ_M I`` (37) to evaluate the linearised loop on.

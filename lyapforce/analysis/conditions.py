@@ -46,6 +46,7 @@ import numpy as np
 from lyapforce.analysis import closedloop
 from lyapforce.analysis.closedloop import (
     LAMBDA_MIN_ASSUMED_NOTE,
+    LINEAR_SAMPLES,
     StiffnessRange,
     inertia_range,
     inertia_samples,
@@ -916,9 +917,9 @@ def linearized_decay_rate(
     bounds: PlantBounds,
     stiffness: StiffnessLike,
     *,
-    n_isotropic: int = 7,
-    n_random: int = 60,
-    n_stiffness: int = 7,
+    n_isotropic: int = LINEAR_SAMPLES["n_isotropic"],
+    n_random: int = LINEAR_SAMPLES["n_random"],
+    n_stiffness: int = LINEAR_SAMPLES["n_stiffness"],
     seed: int = 0,
 ) -> DecayRate:
     """Worst-case decay rate of the closed loop (27) linearised at the equilibrium.

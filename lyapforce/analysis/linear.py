@@ -49,6 +49,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 from lyapforce.analysis.closedloop import (
+    LINEAR_SAMPLES,
     StiffnessLike,
     channel_polynomials,
     closed_loop_matrices,
@@ -270,9 +271,9 @@ def linearized_verdict(
     stiffness: StiffnessLike,
     *,
     normal: Any = None,
-    n_isotropic: int = 5,
-    n_stiffness: int = 5,
-    n_random: int = 40,
+    n_isotropic: int = LINEAR_SAMPLES["n_isotropic"],
+    n_stiffness: int = LINEAR_SAMPLES["n_stiffness"],
+    n_random: int = LINEAR_SAMPLES["n_random"],
     seed: int = 0,
     refine: bool = True,
 ) -> LinearizedVerdict:
