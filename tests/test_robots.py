@@ -534,3 +534,15 @@ def test_a_branch_the_robot_lacks_is_refused_at_validation(name: str, dof: int, 
         problem_from_dict(doc(bad))
     entry = next(x for x in BUILTIN_ROBOTS if x.name == name)
     assert all(b in str(e.value) for b in entry.branch_names(dof)) and "worst" in str(e.value)
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda", "puma560", "point"])
+def test_mass_matrices_is_mass_matrix_row_by_row(name: str, rng: np.random.Generator) -> None:
+    """The stacked B_Q (V(t) of a run) equals :meth:`mass_matrix` at each row, bit for bit, and
+    is symmetric (crba fills one triangle)."""
+    r = load_robot(RobotSpec(name=name))
+    q = r.reference_q + 0.3 * rng.standard_normal((25, 3))
+    M = r.mass_matrices(q)
+    assert M.shape == (25, 3, 3)
+    np.testing.assert_array_equal(M, np.stack([r.mass_matrix(qi) for qi in q]))
+    np.testing.assert_array_equal(M, np.swapaxes(M, 1, 2))

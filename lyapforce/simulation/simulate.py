@@ -1364,7 +1364,7 @@ def run_metrics(
 
 def _operational_inertia(robot: Robot, q: Array, J: Array) -> Array:
     """B = J^{-T} B_Q J^{-1}, eq. (3a), for a stack of configurations."""
-    M = np.stack([robot.mass_matrix(qi) for qi in q])
+    M = robot.mass_matrices(q)
     Jinv = np.linalg.inv(J)
     B = np.einsum("nji,njk,nkl->nil", Jinv, M, Jinv)
     return 0.5 * (B + np.swapaxes(B, 1, 2))
