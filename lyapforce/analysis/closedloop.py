@@ -527,16 +527,18 @@ def lyapunov_value(
     ----------
     gains : Gains
         Controller gains.
-    B : float, (3, 3) or (N, 3, 3) array
-        Inertia at the current x, kg (a scalar means βI).
+    B : float, (m, m) or (N, m, m) array
+        Inertia at the current x, kg (a scalar means βI); m = 3, or m = 6 for the whole arm in
+        x = (p, L·φ) (then P is the m = 6 form ``"P6"`` of
+        :func:`lyapforce.derivation.general.derive_general`).
     stiffness : float
         k, N/m.
     rho : float
         ρ, 1/s.
-    z : (7,) or (N, 7) array
-        ``(ẋ, e, s_n)``: m/s, m, m·s.
+    z : (2m + 1,) or (N, 2m + 1) array
+        ``(ẋ, e, s_n)``: m/s, m, m·s (7 entries, or 13 for m = 6).
     normal : (3,) array
-        Unit normal n.
+        Unit normal n (for m = 6 its position part n_p: n = (n_p, 0)).
 
     Returns
     -------
@@ -544,13 +546,20 @@ def lyapunov_value(
         V, J.
     """
     zz = np.asarray(z, dtype=float)
-    if zz.shape[-1:] != (7,):
-        raise SpecError("z", f"expected z = (ẋ, e, s_n) with 7 entries, got shape {zz.shape}.")
+    if zz.shape[-1:] not in ((7,), (13,)):
+        raise SpecError("z", f"expected z = (ẋ, e, s_n) with 7 (m = 3) or 13 (m = 6) entries, got shape {zz.shape}.")
+    m = (zz.shape[-1] - 1) // 2
     Bm = np.asarray(B, dtype=float)
-    Bm = float(Bm) * np.eye(3) if Bm.ndim == 0 else Bm
-    V = forms()["V"](**_gain_kw(gains), B=Bm, k=stiffness, rho=float(rho), n=unit_normal(normal),
-                     xdot=zz[..., :3], e=zz[..., 3:6], s_n=zz[..., 6])
-    return float(V) if V.ndim == 0 else V
+    Bm = float(Bm) * np.eye(m) if Bm.ndim == 0 else Bm
+    if Bm.shape[-2:] != (m, m):
+        raise SpecError("B", f"z has {2 * m + 1} entries, so B must be {m}×{m}; got shape {Bm.shape}.")
+    if m == 6:
+        P = forms()["P6"](**_gain_kw(gains), B6=Bm, k=stiffness, rho=float(rho), n=unit_normal(normal))
+        V = 0.5 * np.einsum("...i,...ij,...j->...", zz, P, zz)
+    else:
+        V = forms()["V"](**_gain_kw(gains), B=Bm, k=stiffness, rho=float(rho), n=unit_normal(normal),
+                         xdot=zz[..., :3], e=zz[..., 3:6], s_n=zz[..., 6])
+    return float(V) if np.ndim(V) == 0 else V
 
 
 def equilibrium(n: Any, x0: Any, k: float, x_d: Any, f_dn: float) -> tuple[np.ndarray, np.ndarray]:
@@ -685,20 +694,26 @@ def lyapunov_values(
     ``V = ½ zᵀ P z`` with ``z = (ẋ, e, s_n)``, ``e = x∞ − x`` (17) with x∞ of (12) and s_n
     of (22) (:func:`integral_state`).
 
+    For the whole arm (m = 6, x = (p, L·φ), n = (n_p, 0)) the derivation at m = 6
+    (:func:`lyapforce.derivation.general.derive_general`) proves that x∞'s last three
+    coordinates are x_d's (``12_orientation``) and that s_n is the m = 3 s_n of the position
+    components (``22_position``); those are used here, with P of (30) at m = 6.
+
     Parameters
     ----------
-    B : (N, 3, 3) array
-        Operational-space inertia along the run, kg.
-    xdot, x : (N, 3) arrays
+    B : (N, m, m) array
+        Operational-space inertia along the run, kg (m = 3, or 6 for the whole arm).
+    xdot, x : (N, m) arrays
         Velocity (m/s) and position (m).
-    force_integral : (N, 3) array
+    force_integral : (N, m) array
         ``∫ (f_d − f) dt``, N s.
     gains : Gains
         The controller's gains.
     rho : float
         ρ of the certificate, 1/s.
     at : EquilibriumInputs
-        The plane (n, x0), the stiffness k and the set points (x_d, f_dn) of the run.
+        The plane (n, x0: for m = 6 their position parts n_p, x0), the stiffness k and the set
+        points (x_d of m coordinates, f_dn) of the run.
 
     Returns
     -------
@@ -707,9 +722,12 @@ def lyapunov_values(
     """
     x = np.asarray(x, dtype=float)
     x_d = np.broadcast_to(np.asarray(at.x_d, dtype=float), x.shape)
+    w = np.asarray(force_integral, dtype=float)
     n, x0, k, f_dn = at.n, at.x0, at.k, at.f_dn
-    x_inf, _ = equilibrium(n, x0, k, x_d, f_dn)
-    s_n = integral_state(gains, force_integral, n=n, x0=x0, k=k, x_d=x_d, f_dn=f_dn)
+    x_inf, _ = equilibrium(n, x0, k, x_d[..., :3], f_dn)
+    if x.shape[-1] == 6:
+        x_inf = np.concatenate([x_inf, x_d[..., 3:]], axis=-1)
+    s_n = integral_state(gains, w[..., :3], n=n, x0=x0, k=k, x_d=x_d[..., :3], f_dn=f_dn)
     z = np.concatenate([np.asarray(xdot, dtype=float), x_inf - x, np.asarray(s_n)[..., None]], axis=-1)
     return np.asarray(lyapunov_value(gains, B, k, rho, z, n))
 

@@ -181,7 +181,20 @@ def form_table(d: Derivation) -> list[tuple[str, str, Any, str]]:
     for name, stacked in affine_parts(d).items():
         out.append((f"affine {name}", f"affine parts of {name} in (k_P, k_D, k_F, k_I)", stacked, "matrix"))
     out += _channel_forms(d)
+    out += _six_dof_forms()
     return out
+
+
+def _six_dof_forms() -> list[tuple[str, str, Any, str]]:
+    """P of (30) at m = 6 (:func:`lyapforce.derivation.general.derive_general`), for V(t) of the
+    whole arm; the other m = 6 objects V(t) needs are proven equal to the m = 3 forms there
+    (``s_n`` in the position components, ``x_inf``'s orientation at φ_d)."""
+    from lyapforce.derivation.general import derive_general
+
+    g = derive_general(6)
+    if not all(p.holds for p in g.proofs):
+        raise DerivationError("the m = 6 derivation has an identity that does not hold.")
+    return [("P6", "P, eq. (30), m = 6", g.objects["P"], "matrix")]
 
 
 def _channel_forms(d: Derivation) -> list[tuple[str, str, Any, str]]:

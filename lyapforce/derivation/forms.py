@@ -93,12 +93,14 @@ class EquationCheck:
 
 #: Array arguments the numeric forms take besides the scalars of
 #: :data:`lyapforce.derivation.symbolic.SYMBOLS`: name -> shape. ``B``, ``Binv`` (B⁻¹ written with its
-#: own symbols, as in F (27)) are symmetric (only the upper triangle is read); ``n`` must be a
+#: own symbols, as in F (27)) and ``B6`` (the 6×6 B of the whole arm) are symmetric (only the
+#: upper triangle is read); ``n`` must be a
 #: unit vector (the forms are reduced with ``nᵀn = 1``); ``xdot``, ``e`` (m/s, m) and ``s_n``
 #: (m·s) are the coordinates z of (25); ``x0``, ``x_d`` (m), ``f_dn`` (N) and
 #: ``w = ∫₀ᵗ Δf dτ`` (N·s) are the plane, the set points and the force integral of (16).
 ARRAY_ARGUMENTS: dict[str, tuple[int, ...]] = {
     "B": (3, 3),
+    "B6": (6, 6),
     "Binv": (3, 3),
     "n": (3,),
     "xdot": (3,),
@@ -119,7 +121,7 @@ SCALAR_ARGUMENTS: tuple[str, ...] = (
 
 #: The files whose content *is* the derivation (relative to the package): the shipped
 #: results are valid only for the exact bytes they were generated from.
-DERIVATION_SOURCES: tuple[str, ...] = ("symbolic.py", "paper.py", "codegen.py")
+DERIVATION_SOURCES: tuple[str, ...] = ("symbolic.py", "paper.py", "codegen.py", "general.py")
 
 #: The generated module holding the shipped results (relative to the package).
 SHIPPED_MODULE = "_derived.py"
@@ -235,6 +237,9 @@ class NumericForms(Mapping[str, NumericForm]):
     * ``"sdot_coefficient"``: ``k (ρ k'_F − k_I)`` of (36)/(38).
     * ``"F0"``: the 7×7 closed-loop matrix F of (27) at ``ẋ = 0`` (``C = 0``), in ``Binv``.
     * ``"P"``: the 7×7 Lyapunov matrix of (30), in ``B``.
+    * ``"P6"``: the 13×13 Lyapunov matrix of (30) at m = 6 (the whole arm, x = (p, L·φ), the
+      normal ``n = (n_p, 0)``; :func:`lyapforce.derivation.general.derive_general`), in ``B6``
+      (6×6) and ``n`` (the three components of n_p), on ``z = (ẋ, e, s_n)`` of 13 coordinates.
     * ``"V"``: ``V = ½ zᵀ P z`` of (29) (= (39) with ``ṡ_n = nᵀe``), in ``xdot``, ``e``, ``s_n``.
     * ``"x_inf"``: the equilibrium (12), in ``n``, ``x0``, ``x_d``, ``f_dn``, ``k``.
     * ``"s_n"``: the integral coordinate of (22) from the force integral ``w`` (19), (22).

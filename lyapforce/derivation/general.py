@@ -291,6 +291,9 @@ def derive_general(m: int) -> GeneralDerivation:  # noqa: C901 - one linear stor
     conds["42"] = sp.StrictGreaterThan(l42, r42, evaluate=False)
     conds["43"] = sp.StrictGreaterThan(l43b.subs(S.beta, S.lam_M), r43b.subs(S.beta, S.lam_M), evaluate=False)
     three = derive()
+    if m > 3:  # s_n of (22) reads only the position part: the m = 3 form holds with it (V(t) of a run)
+        prove("22_position", ("22", "23"), "s_n at m = 6 is the m = 3 s_n of the position components "
+              "(n = (n_p, 0): w, x0 and x_d enter through n^T only)", sp.Matrix([s_n_of - three.objects["s_n"]]))
     blocks = {"Q38": Q, "P40_xe": P40_xe, "P40_s": P40_s}
     same = {name: sp.simplify(blk - three.blocks[name]) == sp.zeros(2, 2) for name, blk in blocks.items()}
     same["sdot_coefficient"] = sp.simplify(sdot_coef - three.sdot_coefficient) == 0
@@ -298,7 +301,8 @@ def derive_general(m: int) -> GeneralDerivation:  # noqa: C901 - one linear stor
         ref = three.conditions[eq]
         same[eq] = sp.simplify((rel.lhs - rel.rhs) - (ref.lhs - ref.rhs)) == 0
     objects = {"P": P, "core": core_ch, "G": G, "M": M, "B": B, "dB": dB, "n": n, "n_p": S.n_p, "z": z,
-               "xdot": v, "e": e, "S_e": S_e, "christoffel": christ, "Vdot": Vdot, "V": V}
+               "xdot": v, "e": e, "S_e": S_e, "christoffel": christ, "Vdot": Vdot, "V": V, "s_n": s_n_of,
+               "x_inf": x_inf}
     return GeneralDerivation(
         m=m, proofs=tuple(prove.proofs), blocks=blocks, sdot_coefficient=sdot_coef, conditions=conds,
         same_as_m3=same, objects=objects, seconds=time.perf_counter() - t0,

@@ -1389,4 +1389,8 @@ def _argument_table() -> dict[sp.Symbol, tuple[str, tuple[int, ...]]]:
             for j in range(m.cols):
                 idx = (i, j) if len(shape) == 2 else (i,)
                 table.setdefault(m[i, j], (name, idx))  # symmetric: the upper triangle comes first
+    # the 6×6 B of the m = 6 derivation (lyapforce.derivation.general names its entries B_i_j)
+    for i in range(6):
+        for j in range(i, 6):
+            table[sp.Symbol(f"B_{i + 1}_{j + 1}", real=True)] = ("B6", (i, j))
     return table
