@@ -28,13 +28,16 @@ Rows:
 * campaign throughput (runs of 5 s UR5, unplanned contact): the default local process pool
   of 2 workers (start-up included), target >= 30 runs/s, against the same campaign on a
   Dask LocalCluster of 2 workers measured after the cluster is up (ratio = pool / Dask),
-  checking that both give the same runs; and the LocalCluster of 1 worker.
+  checking that both give the same runs; the pool's speed-up over the same campaign run
+  serially in this process (``workers=0``; target >= 1.6x on a quiet machine, issue 23);
+  and the LocalCluster of 1 worker.
 
 Each timing is the best of a few repetitions.
 """
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -360,6 +363,9 @@ def rows() -> list[Row]:
     t0 = time.perf_counter()
     pool = run_campaign(problem, GAINS, runs=runs, workers=2, duration=DURATION, show_progress=False)
     rate_pool = runs / (time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    serial = run_campaign(problem, GAINS, runs=runs, workers=0, duration=DURATION, show_progress=False)
+    rate_serial = runs / (time.perf_counter() - t0)
     rates = {w: _campaign_rate(problem, w, runs=runs) for w in (1, 2)}
     dask_runs = _LAST_CAMPAIGN[0]
     same = [r.metrics for r in pool.runs] == [r.metrics for r in dask_runs.runs]
@@ -368,6 +374,13 @@ def rows() -> list[Row]:
         target=">= 30 runs/s", met=rate_pool >= 30, ratio=rate_pool / rates[2],
         note=(f"pool start-up included; ratio = pool / Dask LocalCluster of 2 (already up, "
               f"{rates[2]:.3g} runs/s); same runs as on Dask: {same}"),
+    ))
+    out.append(Row(
+        f"campaign speed-up, local pool of 2 over serial ({runs} runs x 5 s UR5)", rate_pool / rate_serial, "x",
+        target=">= 1.6x (issue 23)", met=rate_pool / rate_serial >= 1.6, ratio=rate_pool / rate_serial,
+        note=(f"the project against itself: workers=2 ({rate_pool:.3g} runs/s, pool start-up included) / "
+              f"workers=0, in this process ({rate_serial:.3g} runs/s); same runs: "
+              f"{[r.metrics for r in serial.runs] == [r.metrics for r in pool.runs]}; 1-min load {os.getloadavg()[0]:.1f}"),
     ))
     out.append(Row(
         f"campaign throughput, Dask LocalCluster of 1 ({runs} runs x 5 s)", rates[1], "runs/s",
