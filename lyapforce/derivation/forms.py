@@ -10,7 +10,8 @@ shipped results are the derivation's, verdict for verdict.
 
 They are trusted only after two checks at load, both against what is on disk now:
 
-* the SHA-256 of the derivation's source (``symbolic.py``, ``paper.py``, ``_codegen.py``)
+* the SHA-256 of the derivation's source (:data:`DERIVATION_SOURCES`: ``symbolic.py``,
+  ``paper.py``, ``codegen.py``, ``general.py``)
   must equal the hash recorded in the shipped module: an edited derivation is re-run, never
   answered from stale results;
 * the SHA-256 of the shipped module's own body must equal the hash in its first line: a
