@@ -46,7 +46,6 @@ and (for choosing gains) :mod:`lyapforce.analysis.conditions`, :mod:`lyapforce.g
 
 from __future__ import annotations
 
-import collections
 import math
 import time
 from collections.abc import Callable
@@ -68,6 +67,7 @@ from lyapforce.errors import LyapforceError, SimulationError, SpecError
 from lyapforce.plant.robots import Robot
 from lyapforce.runtime.limits import check_simulation
 from lyapforce.runtime.options import member, merged_options
+from lyapforce.simulation.digital import SampleController, analog_period, sensor_filters
 from lyapforce.simulation.record import RunRecord
 from lyapforce.spec import (
     Gains,
@@ -951,10 +951,13 @@ def _run_digital(
 ) -> RunRecord:
     """Sample-by-sample loop: measure, control, hold tau over T, integrate the plant.
 
-    The force integral follows ``cspec.integral`` (:class:`lyapforce.spec.ControllerSpec`):
-    ``always`` as printed in (16), ``in_contact`` held while the measured normal force is at or
-    below the threshold, ``clamped`` to ``‖∫‖ <= integral_limit``. The measurement goes through
-    the sensor's delay and filter, :func:`lyapforce.analysis.sampled.sensor_chain` (the analysis' own).
+    One sample is :class:`lyapforce.simulation.digital.SampleController`'s (the 6-joint loop's
+    too): the measurement through the sensor's delay and filter
+    (:func:`lyapforce.analysis.sampled.sensor_chain`, the analysis' own), the force integral as
+    ``cspec.integral`` says (:class:`lyapforce.spec.ControllerSpec`: ``always`` as printed in
+    (16), ``in_contact`` held while the measured normal force is at or below the threshold,
+    ``clamped`` to ``‖∫‖ <= integral_limit``) and the computation delay; the law (16) (or full
+    compensation) between them is ``law``.
     """
     kin = robot.kinematics  # (x, J) in one pass (one Pinocchio call for Pinocchio arms)
     aba = robot.forward_dynamics
@@ -965,18 +968,9 @@ def _run_digital(
     # The digital loop's state-update convention (lyapforce.analysis.digital_loop): analog
     # filter before the sampler, delay line, digital filter, command from the integral before
     # its update, integral update, computation delay, hold.
-    analog, digital = _filters(sensor, T)
-    d = int(sensor.delay_samples)
-    line: collections.deque[Array] | None = None  # the delay line: grows linearly in d
-    Xd: Array | None = None  # digital filter state, one column per force component
-    Xa: Array | None = None  # analog filter state (continuous, integrated with the plant)
-    late = bool(getattr(cspec, "computation_delay", 0)) if cspec is not None else False
-    tau_held: Array | None = None
-    variant = IntegralVariant.ALWAYS if cspec is None else cspec.integral
-    limit = None if cspec is None else cspec.integral_limit
-    threshold = 0.0 if cspec is None else cspec.threshold(f_dn)
+    ctl = SampleController(sensor, T, cspec, n=n, f_d=f_d, f_dn=f_dn, noise=noise)
+    analog = ctl.analog
     ramp = setup.ramp_speed is not None
-    step = control_laws().integral  # w + T (f_d - m), generated from the derivation
     rec = _Record()
     q, qd = setup.q0.copy(), setup.qd0.copy()
     integral = setup.integral0.copy()
@@ -1000,53 +994,21 @@ def _run_digital(
         x, J, xdot, delta, f = _sense(kin, q, qd, n, c0, k, zero)
         if rec.diverges(t, x, xdot, x_inf, r2, v2max):
             break
-        # 1. sense: the contact force, or the analog filter's output (started at rest: its
-        # steady state for the first force)
-        if analog is not None:
-            if Xa is None:
-                Xa = np.zeros((analog[0].shape[0], 3))
-                Xa[0] = f
-            fm = analog[2][0] @ Xa
-        else:
-            fm = f
-        if noise is not None:
-            fm = fm + noise[i]
-        # 2. delay line (before the first sample it holds the first sample)
-        if d:
-            if line is None:
-                line = collections.deque([fm] * d)
-            line.append(fm)
-            fm = line.popleft()
-        # 3. digital filter, updated with the current sample and read after the update
-        if digital is not None:
-            Pf, gf, cf = digital
-            if Xd is None:  # at rest: the steady state of the first sample
-                Xd = np.outer(np.linalg.solve(np.eye(Pf.shape[0]) - Pf, gf), fm)
-            Xd = Pf @ Xd + np.outer(gf, fm)
-            fm = cf @ Xd
+        # 1.-3. sense (analog filter), noise, delay line, digital filter
+        fm = ctl.sense(i, f)
         # 4. command from the integral before its update
         tau = law(q, qd, x, J, xdot, fm, integral, x_d)
         rec.add(t, q, qd, x, J, xdot, f, fm, tau, integral, x_d)
         if i == steps:
             break
-        # 5. the digital integral of the force error (rectangle rule, held with the sample; the
-        # update is the derivation's), as the variant says
-        if variant == IntegralVariant.ALWAYS:
-            integral = step(T, integral, f_d, fm)
-        elif variant == IntegralVariant.IN_CONTACT:
-            if float(n @ fm) > threshold:
-                integral = step(T, integral, f_d, fm)
-        else:  # clamped: anti-windup, ||integral|| <= limit
-            integral = step(T, integral, f_d, fm)
-            norm = float(np.linalg.norm(integral))
-            if norm > limit:
-                integral = integral * (limit / norm)
+        # 5. the digital integral of the force error, as the variant says
+        integral = ctl.integrate(integral, fm)
         # 6. computation delay: hold the previous sample's command (the first's on the first)
-        if late:
-            tau, tau_held = (tau if tau_held is None else tau_held), tau
+        tau = ctl.hold(tau)
         # 7. plant over one period with tau held (zero-order hold).
         if analog is not None:
-            q, qd, Xa = _analog_period(q, qd, Xa, tau, h, substeps, analog, kin, aba, n, c0, k)
+            q, qd, ctl.analog_state = analog_period(q, qd, ctl.analog_state, tau, h, substeps, analog,
+                                                    kin, aba, n, c0, k)
             continue
         for s in range(substeps):
             if rk4:
@@ -1073,55 +1035,8 @@ def _run_digital(
     return rec.finish()
 
 
-def _filters(sensor: SensorModel, T: float) -> tuple[tuple | None, tuple | None]:
-    """The sensor's filter for a digital loop at ``T``: ``(analog, digital)``, at most one set.
-
-    analog ``(A_f, B_f, C_f)`` acts before the sampler, in continuous time
-    (:func:`lyapforce.analysis.sampled.filter_state_space`); digital ``(Φ_f, Γ_f, C_f)`` is its ZOH
-    equivalent on the samples (vectors ``Γ_f``, ``C_f``). Both loops, Python and compiled, read it.
-    """
-    from lyapforce.analysis.sampled import discretize, filter_state_space
-
-    ss = filter_state_space(sensor) if sensor.cutoff_hz is not None else None
-    if ss is None:
-        return None, None
-    if sensor.analog:
-        return ss, None
-    Pf, Gf = discretize(ss[0], ss[1], T)
-    return None, (Pf, Gf[:, 0], ss[2][0])
-
-
-def _analog_period(q: Array, qd: Array, Xa: Array, tau: Array, h: float, substeps: int,
-                   analog: tuple[Array, Array, Array], kin: Any, aba: Any, n: Array, c0: float,
-                   k: float) -> tuple[Array, Array, Array]:
-    """One held period of the plant with the analog force filter integrated alongside (RK4).
-
-    The filter ``Ẋ = A_f X + B_f fᵀ`` (one column per force component) takes the contact force
-    ``f = k δ n`` of every stage, as the hardware filter does between samples.
-    """
-    Af, Bf, _ = analog
-    bf = Bf[:, 0]
-
-    def deriv(q: Array, qd: Array, X: Array) -> tuple[Array, Array]:
-        x, J = kin(q)
-        delta = float(n @ x) - c0
-        f = (k * delta) * n if delta > 0.0 else np.zeros(3)
-        tt = tau - J.T @ f if delta > 0.0 else tau
-        return aba(q, qd, tt), Af @ X + np.outer(bf, f)
-
-    for _ in range(substeps):
-        a1, x1 = deriv(q, qd, Xa)
-        v1 = qd
-        v2 = qd + 0.5 * h * a1
-        a2, x2 = deriv(q + 0.5 * h * v1, v2, Xa + 0.5 * h * x1)
-        v3 = qd + 0.5 * h * a2
-        a3, x3 = deriv(q + 0.5 * h * v2, v3, Xa + 0.5 * h * x2)
-        v4 = qd + h * a3
-        a4, x4 = deriv(q + h * v3, v4, Xa + h * x3)
-        q = q + (h / 6.0) * (v1 + 2.0 * (v2 + v3) + v4)
-        qd = qd + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
-        Xa = Xa + (h / 6.0) * (x1 + 2.0 * (x2 + x3) + x4)
-    return q, qd, Xa
+# The sensor's filters (Python and compiled loops): one home, lyapforce.simulation.digital.
+_filters = sensor_filters
 
 
 def _run_continuous(
