@@ -1044,7 +1044,7 @@ def _covering_the_ramp(problem: Problem, settings: JobSettings, notes: list[str]
     """
     v = problem.controller.approach_speed_limit
     sim = problem.simulation
-    if settings.duration is None or not v or problem.six_dof:
+    if settings.duration is None or not v:  # a 6-DOF problem's runs ramp the set point too
         return settings
     env = problem.environment
     depth = abs(sum(n * (p - x) for n, p, x in zip(env.n, problem.task.position, env.x0, strict=True)))

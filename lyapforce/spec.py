@@ -1558,33 +1558,40 @@ class Problem:
 
 
     def _check_six_dof_digital(self) -> None:
-        """A 6-DOF loop, continuous or digital (ZOH at T): an ideal sensor and the printed integral only.
+        """A 6-DOF loop: what the 6-joint simulation models, and only that.
 
         The sampled-data analysis and the envelope of a 6-DOF problem are the 3-coordinate ones
         with the 6×6 bounds (for B aligned with n the loop splits into the same normal and
         tangential channels; :mod:`lyapforce.analysis.digital_loop`), and they model every
-        sensor and variant; the 6-joint simulation (:mod:`lyapforce.simulation.arm6`) has no
-        sensor chain, integral variant, set-point ramp or computation delay yet, so a problem
-        asking for them is refused rather than analysed with them and simulated without them.
+        sensor and variant. The 6-joint simulation (:mod:`lyapforce.simulation.arm6`) runs the
+        same digital loop (ZOH at T, a digital or analog force filter, sensor delay, integral
+        variant, set-point ramp, computation delay:
+        :class:`lyapforce.simulation.digital.SampleController`), so those are accepted with T >
+        0. Refused, rather than analysed with them and simulated without: sensor noise (not
+        modelled at m = 6), and in continuous time (T = 0) a sensor chain, an integral variant
+        or a ramp (the 6-joint continuous-time run has the printed integral and a stepped set
+        point only).
         """
         s = self.sensor
-        if s.cutoff_hz is not None or s.delay_samples or s.noise_std:
+        if s.noise_std:
             raise SpecError(
-                "sensor",
-                "a 6-DOF problem's loop has an ideal force sensor only (the 6-joint simulation has no "
-                "filter, delay or noise model yet); remove the [sensor] table.",
+                "sensor.noise_std",
+                "sensor noise is not modelled in the 6-joint simulation (what noise on the moment components "
+                "of f would be is not defined for it); remove sensor.noise_std from the 6-DOF problem.",
             )
+        if self.simulation.sample_period > 0:
+            return
         c = self.controller
-        asked = [k for k, v in (("integral", c.integral != IntegralVariant.ALWAYS),
-                                ("approach_speed_limit", c.approach_speed_limit is not None),
-                                ("computation_delay", bool(c.computation_delay))) if v]
+        asked = [k for k, v in (("sensor", s.cutoff_hz is not None or bool(s.delay_samples)),
+                                ("controller.integral", c.integral != IntegralVariant.ALWAYS),
+                                ("controller.approach_speed_limit", c.approach_speed_limit is not None)) if v]
         if asked:
             raise SpecError(
-                f"controller.{asked[0]}",
-                "a 6-DOF problem's law is (16) as printed, the integral always running, with no set-point "
-                "ramp and (digital) the command applied at the sample it is computed from: the 6-joint "
-                "simulation has no integral variant, ramp or computation delay yet, so the analyses would "
-                f"describe a loop it does not run; remove controller.{', controller.'.join(asked)}.",
+                asked[0],
+                "a 6-DOF problem in continuous time (simulation.sample_period = 0) runs the law (16) as "
+                "printed, the integral always running, with a stepped set point and no sampled sensor: the "
+                "sensor chain, the integral variants and the ramp are modelled in the 6-joint digital loop; "
+                f"give simulation.sample_period > 0 (e.g. 0.001) or remove {', '.join(asked)}.",
             )
 
 

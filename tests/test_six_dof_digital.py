@@ -1,4 +1,4 @@
-"""A 6-DOF problem's digital loop: ZOH at T, ideal sensor, the law (16) as printed.
+"""A 6-DOF problem's digital loop: ZOH at T, the sensor chain and the integral variants.
 
 The sampled-data figures of a 6-DOF problem are the 3-coordinate analysis with the 6×6 bounds.
 That rests on one fact, checked here against an independent model: for B aligned with n =
@@ -109,13 +109,34 @@ def test_a_six_dof_problem_takes_a_sample_period():
     ("sensor", {"delay_samples": 1}, "sensor"),
     ("controller", {"integral": "in_contact"}, "controller.integral"),
     ("controller", {"approach_speed_limit": 0.02}, "controller.approach_speed_limit"),
-    ("controller", {"computation_delay": 1}, "controller.computation_delay"),
 ])
-@pytest.mark.parametrize("period", [0.001, 0.0], ids=["digital", "continuous"])
-def test_what_the_six_joint_simulation_does_not_model_is_refused(table, values, field, period):
-    # continuous too: the envelope would analyse a variant the 6-joint simulation does not run
+def test_a_continuous_six_dof_loop_refuses_what_only_the_digital_loop_models(table, values, field):
+    # the 6-joint continuous-time run has the printed integral, a stepped set point, no sampler
     d = _six_dof(**{table: values})
-    d["simulation"]["sample_period"] = period
+    d["simulation"]["sample_period"] = 0.0
     with pytest.raises(SpecError, match=field.replace(".", r"\.")) as info:
         problem_from_dict(d)
-    assert "6-DOF" in info.value.message
+    assert "6-DOF" in info.value.message and "sample_period" in info.value.message
+
+
+@pytest.mark.parametrize(("table", "values"), [
+    ("sensor", {"cutoff_hz": 100.0}),
+    ("sensor", {"cutoff_hz": 100.0, "filter": "analog", "filter_order": 2}),
+    ("sensor", {"delay_samples": 1}),
+    ("controller", {"integral": "in_contact"}),
+    ("controller", {"integral": "clamped", "integral_limit": 0.5}),
+    ("controller", {"approach_speed_limit": 0.02}),
+    ("controller", {"computation_delay": 1}),
+], ids=["digital-filter", "analog-filter", "delay", "in-contact", "clamped", "ramp", "computation-delay"])
+def test_a_digital_six_dof_loop_takes_the_sensor_chain_and_the_variants(table, values):
+    p = problem_from_dict(_six_dof(**{table: values}))
+    assert p.six_dof and p.simulation.sample_period == 0.001
+
+
+@pytest.mark.parametrize("period", [0.001, 0.0], ids=["digital", "continuous"])
+def test_sensor_noise_is_refused_on_a_six_dof_problem(period):
+    d = _six_dof(sensor={"noise_std": 0.1})
+    d["simulation"]["sample_period"] = period
+    with pytest.raises(SpecError, match=r"sensor\.noise_std") as info:
+        problem_from_dict(d)
+    assert "6-joint" in info.value.message

@@ -252,13 +252,14 @@ def simulate_command(
                                 approach_speed_limit)
     if prob.six_dof:  # [six-dof] hook: the whole 6-joint arm (lyapforce.simulation.arm6)
         given = {f"--scenario {scenario}": scenario not in (Scenario.CONTACT, Scenario.UNPLANNED),
-                 "--integrator": integrator != "rk4", "--noise": noise is not None,
-                 "--cutoff-hz": cutoff_hz is not None, "--filter-order": filter_order is not None,
-                 "--delay-samples": delay_samples is not None}
+                 "--integrator": integrator != "rk4", "--noise": bool(noise)}
         if stiffness is not None:
             prob = with_stiffness(prob, stiffness)
-        _simulate_six_dof(prob, flags, [k for k, v in given.items() if v],
-                          _SixDofRun(controller, scenario, duration, sample_period, plot), json_out, quiet)
+        refused = [k for k, v in given.items() if v]
+        spec6 = None if refused else sensor_overrides(prob, cutoff_hz, filter_order, delay_samples, noise,
+                                                      sample_period)
+        _simulate_six_dof(prob, flags, refused, _SixDofRun(controller, scenario, duration, sample_period, plot, spec6),
+                          json_out, quiet)
         return
     if stiffness is not None:
         prob = with_stiffness(prob, stiffness)
@@ -336,13 +337,15 @@ def with_stiffness(problem: Any, k: float) -> Any:
 
 @dataclass(frozen=True)
 class _SixDofRun:
-    """The flags of a 6-DOF run: ``--controller``, ``--scenario``, ``--duration``, ``--sample-period``, ``--plot``."""
+    """The flags of a 6-DOF run: ``--controller``, ``--scenario``, ``--duration``, ``--sample-period``,
+    ``--plot``, and the sensor the sensor flags make of the problem's ``[sensor]``."""
 
     controller: str
     scenario: str
     duration: float | None
     sample_period: float | None
     plot: Path | None
+    sensor: Any = None
 
 
 def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: _SixDofRun,
@@ -355,21 +358,30 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: 
     duration, sample_period, controller = run.duration, run.sample_period, run.controller
     if refused:
         fail(f"{', '.join(refused)}: not offered for a 6-DOF problem yet (the 6-joint simulation runs the "
-             "paper's law (16) or full compensation (9)+(11), the contact or unplanned scenario, RK4, with no "
-             f"sensor model); drop {'it' if len(refused) == 1 else 'them'}.")
+             "paper's law (16) or full compensation (9)+(11), the contact or unplanned scenario, RK4, its "
+             "digital loop with a filtered and delayed force sensor but no sensor noise); "
+             f"drop {'it' if len(refused) == 1 else 'them'}.")
     if duration is not None:
         duration = positive_number("--duration", duration, unit="s")
     T = prob.simulation.sample_period if sample_period is None else sample_period
     if T < 0 or T != T:
         fail(f"--sample-period: must be >= 0 s, got {sample_period!r}.")
+    sensor = prob.sensor if run.sensor is None else run.sensor
+    if T == 0 and (sensor.cutoff_hz is not None or sensor.delay_samples):
+        fail("--sample-period: the force filter and the sensor delay model a sampled sensor: give a sample "
+             "period T > 0 (or drop --cutoff-hz/--delay-samples and the problem's [sensor] filter and delay).")
     choice = resolve_gains(prob, flags, show_progress=False if quiet else None)
+    loop_text = None
+    if T > 0:
+        from lyapforce.analysis.digital_loop import DigitalLoop
+
+        loop_text = DigitalLoop.from_problem(prob, T, sensor).describe()
     if T > 0 and T != prob.simulation.sample_period and not quiet:
         typer.echo(f"note: the gains were checked at the problem's T = {num(prob.simulation.sample_period)} s; "
-                   f"this run holds the law's torque over T = {num(T)} s (zero-order hold, ideal sensor).",
-                   err=True)
+                   f"this run holds the law's torque over T = {num(T)} s ({loop_text})", err=True)
     with stage(f"simulate: 6-DOF {run.scenario} run, {controller} controller", quiet):
         res = simulate_arm6(prob, choice.gains, duration=duration, sample_period=T, substeps=1,
-                            controller=controller, scenario=run.scenario)
+                            controller=controller, scenario=run.scenario, sensor=sensor)
     if run.plot is not None:
         from lyapforce.presentation.plots import save_figure, simulation_figure
         from lyapforce.simulation.traces import trace_of6
@@ -386,6 +398,7 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: 
         f"robot {s.robot} (six joints, branch {s.branch}), "
         f"k = {num(s.stiffness)} N/m, T = {num(s.sample_period)} s (rk4, step {num(s.step)} s)",
         line,
+        *([loop_text] if loop_text else []),
         f"gains: {design_gains_text(choice)}; ρ = {num(choice.rho, '1/s')}",
         rows_text([
             ("predicted x∞ (12), orientation at φ_d", f"{_vec(s.x_inf)} m"),

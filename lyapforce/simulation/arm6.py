@@ -29,12 +29,23 @@ The equilibrium (12)-(13) in 6-D (proven at m = 6 by :mod:`lyapforce.derivation.
 and ``f∞ = f_d``.
 
 Integration: classic RK4 on ``(q, q̇, w)`` with ``w = ∫(f_d − f)``, at a fixed step (default
-1 ms) in continuous time; with a sample period T > 0 the digital loop of
-:mod:`lyapforce.analysis.digital_loop` with an ideal sensor: the joint torque of the law is held
-over each period (zero-order hold), the integral updated at each sample by the rectangle rule
-``w + T (f_d − f)`` after the command is computed, and the plant integrated with ``substeps``
-RK4 steps per period. The same loop is compiled by
-:mod:`lyapforce.simulation.fastsim6` (``engine``); this Python loop is its reference.
+1 ms) in continuous time (the printed integral, a stepped set point, no sensor chain); with a
+sample period T > 0 the digital loop of :mod:`lyapforce.analysis.digital_loop`, one sample in
+its order: the contact force through the sensor chain (a digital filter on the samples, or an
+analog one integrated with the plant before the sampler; the delay line), the command from the
+integral before its update, the integral ``σ_{j+1} = σ_j + T (f_d − m_j)`` as the variant says
+(``always``, ``in_contact``, ``clamped``), the computation delay, and the joint torque held
+over the period (zero-order hold), the plant integrated with ``substeps`` RK4 steps per period.
+That sample is the 3-coordinate loop's own code,
+:class:`lyapforce.simulation.digital.SampleController`, on six components (the moment
+components of ``f`` are zero). With ``controller.approach_speed_limit`` the set point moves
+from the start's x to x_d on a straight line in x = (p, L·φ) at that speed (the orientation
+part included), as the exported controller does. Sensor noise is not modelled at m = 6.
+
+The compiled core :mod:`lyapforce.simulation.fastsim6` (``engine``) runs the continuous-time
+loop and the digital loop with an ideal sensor and the printed integral (no ramp, no
+computation delay); anything more runs here (``engine = "auto"``) and ``engine =
+"compiled"`` is refused, naming it. This Python loop is its reference.
 """
 
 from __future__ import annotations
@@ -51,11 +62,19 @@ from lyapforce.derivation.results import control_laws
 from lyapforce.errors import LyapforceError, SimulationError, SpecError
 from lyapforce.plant.operational import Arm6, load_arm6
 from lyapforce.runtime.options import member, merged_options
-from lyapforce.simulation.simulate import RunEnd, SimulationMetrics, run_metrics
-from lyapforce.spec import Gains, Problem
+from lyapforce.simulation.digital import SampleController, analog_period
+from lyapforce.simulation.simulate import RunEnd, SimulationMetrics, _Setup, run_metrics
+from lyapforce.spec import (
+    ControllerSpec,
+    Gains,
+    IntegralVariant,
+    Problem,
+    SensorSpec,
+    check_delay_within_run,
+)
 from lyapforce.status import Controller, Engine, Scenario
 
-__all__ = ["Arm6Summary", "Arm6Result", "simulate_arm6", "law16_operational", "equilibrium6", "CONTROLLERS6", "SCENARIOS6", "prepare6",
+__all__ = ["Arm6Summary", "Arm6Result", "simulate_arm6", "compiled_core_lacks6", "law16_operational", "equilibrium6", "CONTROLLERS6", "SCENARIOS6", "prepare6",
            "DEFAULT_STEP", "DEFAULT_TANGENTIAL_OFFSET", "DEFAULT_ORIENTATION_OFFSET"]
 
 #: RK4 step of a continuous-time run, s (1 kHz).
@@ -177,6 +196,10 @@ class Arm6Summary:
         The plane: its normal n_p and a point x0 of it, m.
     desired_mass : float, optional
         m_d of a full-compensation run, kg (None for the law (16)).
+    digital_loop : dict, optional
+        A digital run's loop (:meth:`lyapforce.analysis.digital_loop.DigitalLoop.document`: T,
+        the sensor chain, the integral variant, the computation delay, in words too); None in
+        continuous time.
     metrics : SimulationMetrics, optional
         The outcomes the 3-coordinate runs report (:func:`lyapforce.simulation.simulate.run_metrics`
         on the kept samples): force error, overshoot, settling, peak force, contact losses, and
@@ -213,17 +236,28 @@ class Arm6Summary:
     point: list[float] = field(default_factory=list)
     metrics: SimulationMetrics | None = None
     desired_mass: float | None = None
+    digital_loop: dict[str, Any] | None = None
 
 
 @dataclass(frozen=True, eq=False)
 class Arm6Result:
-    """A 6-DOF run: its summary and trajectories (``t`` (N,), ``q`` (N, 6), ``x`` (N, 6), ``f`` (N, 6))."""
+    """A 6-DOF run: its summary and trajectories (``t`` (N,), ``q`` (N, 6), ``x`` (N, 6), ``f`` (N, 6)).
+
+    A digital run of the Python loop also keeps, at every sample ``t_j`` (``t_samples``, (S,)),
+    what the controller saw and held: the measured force ``m_j`` after the sensor chain
+    (``f_measured``, (S, 6), N), the integral ``σ_j`` the command used (``force_integral``, (S,
+    6), N·s) and the set point (``x_d``, (S, 6)); None for a continuous-time or compiled run.
+    """
 
     summary: Arm6Summary
     t: Array
     q: Array
     x: Array
     f: Array
+    t_samples: Array | None = None
+    f_measured: Array | None = None
+    force_integral: Array | None = None
+    x_d: Array | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The summary as JSON-ready data (``lyapforce simulate --json``)."""
@@ -269,9 +303,17 @@ class Arm6RunOptions:
         the 3-coordinate simulation).
     engine : Engine
         ``compiled``: the numba loop of :mod:`lyapforce.simulation.fastsim6` (compiled on first
-        use, then cached on disk); ``python``: the reference loop here; ``auto``: compiled when
-        its kernel is already compiled or cached, or when the run is long enough to repay the
-        compile (:data:`lyapforce.simulation.fastsim6.COMPILE_WORTH_STEPS6` steps).
+        use, then cached on disk; ZOH with an ideal sensor and the printed integral only);
+        ``python``: the reference loop here; ``auto``: compiled when the loop is one the compiled
+        core runs and its kernel is already compiled or cached, or the run is long enough to
+        repay the compile (:data:`lyapforce.simulation.fastsim6.COMPILE_WORTH_STEPS6` steps),
+        else the Python loop.
+    sensor : SensorSpec, optional
+        The force sensor of a digital run (filter, delay; default the problem's ``[sensor]``).
+        Noise is not modelled at m = 6 (refused).
+    controller_spec : ControllerSpec, optional
+        Integral variant, set-point ramp and computation delay (default the problem's
+        ``[controller]``); a continuous-time run takes the printed integral and no ramp only.
     """
 
     duration: float | None = None
@@ -286,6 +328,8 @@ class Arm6RunOptions:
     controller: Controller = Controller.PAPER
     desired_mass: float | None = None
     engine: Engine = Engine.AUTO
+    sensor: SensorSpec | None = None
+    controller_spec: ControllerSpec | None = None
 
     def __post_init__(self) -> None:
         # a switch given as its string is taken as its member; an unknown one is refused by name
@@ -337,7 +381,11 @@ def simulate_arm6(
         The start pose cannot be reached on the branch.
     """
     _opts = merged_options(Arm6RunOptions, options, settings, owner='simulate_arm6')
+    sensor = problem.sensor if _opts.sensor is None else _opts.sensor
+    cspec = problem.controller if _opts.controller_spec is None else _opts.controller_spec
     _validated6(problem, _opts)
+    T_end = float(problem.simulation.duration if _opts.duration is None else _opts.duration)
+    _validated_loop6(_opts, sensor, cspec, T_end)
     box = problem.pose_box()
     if arm is None:
         assert problem.robot is not None
@@ -348,12 +396,17 @@ def simulate_arm6(
         from lyapforce.plant.bounds import simulation_branch
 
         branch = simulation_branch(problem, arm)  # type: ignore[arg-type]
-    task = _task6(problem, arm, str(branch), _opts)
+    task = _task6(problem, arm, str(branch), _opts, cspec)
     digital = _opts.sample_period > 0.0
     h = _opts.sample_period / _opts.substeps if digital else _opts.step
-    T_end = float(problem.simulation.duration if _opts.duration is None else _opts.duration)
     n_steps = max(1, int(round(T_end / h)))
-    engine = Engine.PYTHON if _opts.controller == Controller.FULL else _engine6(_opts.engine, arm, n_steps)
+    beyond = compiled_core_lacks6(sensor, cspec) if digital else ()
+    if beyond and _opts.engine == Engine.COMPILED:
+        raise SpecError("engine", f"the compiled 6-joint core runs ZOH with an ideal force sensor and the printed "
+                        f"integral only; this run's loop has {', '.join(beyond)}: use engine = 'python' (or 'auto', "
+                        "which picks the Python loop for it).")
+    engine = (Engine.PYTHON if _opts.controller == Controller.FULL or beyond
+              else _engine6(_opts.engine, arm, n_steps))
     L = arm.L
     c = {
         "convention": "x = (p, L·φ), R = exp([φ]×) R₀",
@@ -367,6 +420,11 @@ def simulate_arm6(
                   f_inf=task.f_inf.tolist(), phi_d=task.phi_d.tolist(), coordinates=c, engine=engine,
                   normal=task.n_p.tolist(), point=task.x0p.tolist())
     timing = dict(h=h, steps=n_steps, substeps=_opts.substeps, digital=digital, record_every=_opts.record_every)
+    if digital:
+        from lyapforce.analysis.digital_loop import DigitalLoop
+
+        common["digital_loop"] = DigitalLoop(float(_opts.sample_period), sensor, cspec.computation_delay,
+                                             cspec.integral, cspec).document()
     if engine == Engine.COMPILED:
         from lyapforce.simulation import fastsim6
 
@@ -382,7 +440,61 @@ def simulate_arm6(
         m_d = (float(np.linalg.eigvalsh(arm.operational(task.q0).B)[-1]) if _opts.desired_mass is None
                else float(_opts.desired_mass))
     common["desired_mass"] = m_d
-    return _python_loop6(arm, gains, task, common, m_d=m_d, **timing)
+    ctl = None  # a digital run's sample: the 3-coordinate loop's code (lyapforce.simulation.digital)
+    if digital:
+        ctl = SampleController(sensor, float(_opts.sample_period), cspec, n=task.n6, f_d=task.f_d,
+                               f_dn=float(problem.task.force))
+    return _python_loop6(arm, gains, task, common, m_d=m_d, ctl=ctl, **timing)
+
+
+def compiled_core_lacks6(sensor: SensorSpec, cspec: ControllerSpec) -> tuple[str, ...]:
+    """What a digital loop has beyond the compiled 6-joint core's (ZOH, ideal sensor, printed
+    integral, no ramp, no computation delay), by field name; empty when the core runs it.
+
+    Parameters
+    ----------
+    sensor : SensorSpec
+        The force sensor.
+    cspec : ControllerSpec
+        The ``[controller]`` table.
+
+    Returns
+    -------
+    tuple of str
+        E.g. ``("sensor.cutoff_hz", "controller.computation_delay")``.
+    """
+    return tuple(name for name, v in (
+        ("sensor.cutoff_hz", sensor.cutoff_hz is not None),
+        ("sensor.delay_samples", bool(sensor.delay_samples)),
+        ("controller.integral", cspec.integral != IntegralVariant.ALWAYS),
+        ("controller.approach_speed_limit", cspec.approach_speed_limit is not None),
+        ("controller.computation_delay", bool(cspec.computation_delay))) if v)
+
+
+def _validated_loop6(o: Arm6RunOptions, sensor: SensorSpec, cspec: ControllerSpec, duration: float) -> None:
+    """Refuse a sensor or controller table the 6-joint loop does not model, by name, before any work.
+
+    Noise is not modelled at m = 6; a continuous-time run has no sampler, so no sensor chain,
+    and it integrates the printed integral with a stepped set point (the variants and the ramp
+    are the digital loop's).
+    """
+    T = float(o.sample_period)
+    if sensor.noise_std:
+        raise SpecError("sensor.noise_std", "sensor noise is not modelled in the 6-joint simulation (what noise "
+                        "on the moment components of f means is not defined for it); remove sensor.noise_std.")
+    if T == 0.0:
+        asked = [name for name, v in (
+            ("sensor", sensor.cutoff_hz is not None or bool(sensor.delay_samples)),
+            ("controller.integral", cspec.integral != IntegralVariant.ALWAYS),
+            ("controller.approach_speed_limit", cspec.approach_speed_limit is not None)) if v]
+        if asked:
+            raise SpecError(asked[0], "a continuous-time 6-joint run (sample_period = 0) has no sampled sensor, "
+                            "integral variant or set-point ramp: those are the digital loop's; give a sample "
+                            f"period T > 0 or remove {', '.join(asked)}.")
+        return
+    check_delay_within_run(sensor.delay_samples, T, duration)
+    if sensor.cutoff_hz is not None:
+        sensor.check_period(T, "sample_period")
 
 
 def _validated6(problem: Problem, o: Arm6RunOptions) -> None:
@@ -417,9 +529,15 @@ class _Task6:
     x_inf: Array
     f_inf: Array
     phi_d: Array
+    setup: _Setup | None = None
+
+    @property
+    def n6(self) -> Array:
+        """The plane's normal in x = (p, L·φ): ``(n_p, 0₃)``."""
+        return np.concatenate([self.n_p, np.zeros(3)])
 
 
-def _task6(problem: Problem, arm: Arm6, branch: str, o: Arm6RunOptions) -> _Task6:
+def _task6(problem: Problem, arm: Arm6, branch: str, o: Arm6RunOptions, cspec: ControllerSpec) -> _Task6:
     """The start on the undeformed plane (``unplanned``: ``simulation.start_offset`` off it, in
     free space), ``tangential_offset`` off x_d along it and ``orientation_offset`` off φ_d, on
     ``branch``; the set points and the equilibrium (12)-(13)."""
@@ -446,18 +564,26 @@ def _task6(problem: Problem, arm: Arm6, branch: str, o: Arm6RunOptions) -> _Task
             f"cannot place the arm at the start of the {o.scenario} run, x = {x_start.round(4).tolist()}: {exc}. "
             "Move task.position or environment.point inside the workspace."
         ) from None
-    return _Task6(q, x_d, f_d, n_p, x0p, k, x_inf, f_inf, phi_d)
+    # the set point (the 3-coordinate loop's _Setup): x_d, or with controller.approach_speed_limit
+    # moved from the start to x_d along a straight line in x = (p, L·φ) at that speed, as the
+    # exported controller does (its ramp starts at the x of the first sample)
+    z6 = np.zeros(6)
+    setup = _Setup(q, z6, z6, x_d, x_d, 0.0, np.asarray(arm.coords(q), dtype=float), cspec.approach_speed_limit)
+    return _Task6(q, x_d, f_d, n_p, x0p, k, x_inf, f_inf, phi_d, setup)
 
 
 def _python_loop6(arm: Arm6, gains: Gains, task: _Task6, common: dict[str, Any], *, h: float, steps: int,
-                  substeps: int, digital: bool, record_every: int, m_d: float | None = None) -> Arm6Result:
+                  substeps: int, digital: bool, record_every: int, m_d: float | None = None,
+                  ctl: SampleController | None = None) -> Arm6Result:
     """The reference loop: RK4 on ``(q, q̇, w)`` with Pinocchio's ABA (the module docstring);
-    ``m_d`` given: full compensation (9)+(11) instead of the law (16)."""
+    ``m_d`` given: full compensation (9)+(11) instead of the law (16). A digital run (``ctl``,
+    :class:`lyapforce.simulation.digital.SampleController`) takes each sample's measured force,
+    integral update and held command from the same code as the 3-coordinate loop."""
     import pinocchio as pin
 
     model, data = arm.model, arm.model.createData()
-    x_d, f_d, n_p, x0p, k = task.x_d, task.f_d, task.n_p, task.x0p, task.k
-    n6 = np.concatenate([n_p, np.zeros(3)])
+    f_d, n_p, x0p, k = task.f_d, task.n_p, task.x0p, task.k
+    n6 = task.n6
 
     def contact(x: Array) -> tuple[Array, float]:
         pen = float(n_p @ (x[:3] - x0p))
@@ -475,7 +601,7 @@ def _python_loop6(arm: Arm6, gains: Gains, task: _Task6, common: dict[str, Any],
     law_11 = control_laws().input  # ũ_i of (11), generated
     kp, kd, kf, ki = gains.kp, gains.kd, gains.kf, gains.ki
 
-    def torque_at(q: Array, qd: Array, w: Array, Jx: Array, x: Array, f: Array) -> Array:
+    def torque_at(q: Array, qd: Array, w: Array, Jx: Array, x: Array, f: Array, x_d: Array) -> Array:
         if m_d is None:  # the law's joint torque τ = J_xᵀ (u − g) + g_Q (3c)-(3d)
             return Jx.T @ law16_operational(gains, x, Jx @ qd, x_d, f_d, f, w) + arm.gravity(q)
         # full compensation (9)+(11) in joint space: B_Q J_x⁻¹ (ũ/m_d − J̇_x q̇) + b_Q + J_xᵀ f
@@ -483,16 +609,11 @@ def _python_loop6(arm: Arm6, gains: Gains, task: _Task6, common: dict[str, Any],
         a = ut / m_d - arm.jacobian_x_dot_qd(q, qd)
         return arm.mass_matrix(q) @ np.linalg.solve(Jx, a) + arm.nonlinear_effects(q, qd) + Jx.T @ f
 
-    def torque(q: Array, qd: Array, w: Array) -> Array:
-        Jx, x = kinematics(q)
-        f, _ = contact(x)
-        return torque_at(q, qd, w, Jx, x, f)
-
     def deriv(q: Array, qd: Array, w: Array, tau: Array | None) -> tuple[Array, Array, Array]:
         Jx, x = kinematics(q)
         f, _ = contact(x)
         if tau is None:  # continuous time: the law at this state, the integral a state of the ODE
-            tau = torque_at(q, qd, w, Jx, x, f)
+            tau = torque_at(q, qd, w, Jx, x, f, task.x_d)
             return qd, np.array(pin.aba(model, data, q, qd, tau - Jx.T @ f)), f_d - f
         # digital: the torque held, the integral held with the sample (updated at the samples)
         return qd, np.array(pin.aba(model, data, q, qd, tau - Jx.T @ f)), zero6
@@ -506,20 +627,50 @@ def _python_loop6(arm: Arm6, gains: Gains, task: _Task6, common: dict[str, Any],
                 qd + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]),
                 w + h / 6 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2]))
 
-    step_integral = control_laws().integral  # w + T (f_d - f), the digital loop's (generated)
+    def kin_x(q: Array) -> tuple[Array, Array]:  # (x, J_x), the order analog_period takes
+        Jx, x = kinematics(q)
+        return x, Jx
+
+    def aba(q: Array, qd: Array, tau: Array) -> Array:
+        return np.array(pin.aba(model, data, q, qd, tau))
+
     zero6 = np.zeros(6)
+    T = h * substeps
+    assert ctl is not None or not digital
+    c0 = float(n6[:3] @ x0p)
+    setup = task.setup
+    ramp = digital and setup is not None and setup.ramp_speed is not None
     q, qd, w = task.q0.copy(), np.zeros(6), np.zeros(6)
     ts, qs, xs, fs = [0.0], [q.copy()], [arm.coords(q)], [contact(arm.coords(q))[0]]
+    samples: dict[str, list[Any]] = {"t": [], "f_measured": [], "force_integral": [], "x_d": []}
     max_pen, losses, in_contact, diverged = 0.0, 0, False, False
     tau_held: Array | None = None
+    x_d = task.x_d
     t0 = time.perf_counter()
     for i in range(steps):
         if digital and i % substeps == 0:
-            # the command from the integral before its update, then the rectangle rule on the
-            # sample's force (the digital loop of lyapforce.analysis.digital_loop, ideal sensor)
-            tau_held = torque(q, qd, w)
-            w = np.asarray(step_integral(h * substeps, w, f_d, contact(arm.coords(q))[0]), dtype=float)
-        q, qd, w = rk4(q, qd, w, tau_held if digital else None)
+            # one sample of the digital loop (lyapforce.analysis.digital_loop): the set point,
+            # the sensor chain, the command from the integral before its update, the integral
+            # update, the computation delay (SampleController, the 3-coordinate loop's own)
+            j = i // substeps
+            if ramp:
+                x_d = setup.setpoint(j * T)
+            Jx, x = kinematics(q)
+            f, _ = contact(x)
+            fm = ctl.sense(j, f)
+            tau = torque_at(q, qd, w, Jx, x, fm, x_d)
+            samples["t"].append(j * T)
+            samples["f_measured"].append(fm)
+            samples["force_integral"].append(w)
+            samples["x_d"].append(x_d)
+            w = np.asarray(ctl.integrate(w, fm), dtype=float)
+            tau_held = ctl.hold(tau)
+        if digital and ctl.analog is not None:
+            # the analog filter integrated with the plant over the step (the 3-coordinate loop's)
+            q, qd, ctl.analog_state = analog_period(q, qd, ctl.analog_state, tau_held, h, 1, ctl.analog,
+                                                    kin_x, aba, n6, c0, k)
+        else:
+            q, qd, w = rk4(q, qd, w, tau_held if digital else None)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))) or float(np.max(np.abs(qd))) > _QD_MAX:
             diverged = True
             break
@@ -538,8 +689,9 @@ def _python_loop6(arm: Arm6, gains: Gains, task: _Task6, common: dict[str, Any],
             xs.append(x)
             fs.append(f)
     wall = time.perf_counter() - t0
+    sampled = {key: np.array(v) for key, v in samples.items()} if digital else None
     return _result(common, np.array(ts), np.array(qs), np.array(xs), np.array(fs), wall=wall, task=task,
-                   L=arm.L, max_pen=max_pen, losses=losses, diverged=diverged)
+                   L=arm.L, max_pen=max_pen, losses=losses, diverged=diverged, samples=sampled)
 
 
 def prepare6(problem: Problem, gains: Gains, arm: Arm6, steps: int, branch: str | None = None) -> bool:
@@ -558,12 +710,16 @@ def prepare6(problem: Problem, gains: Gains, arm: Arm6, steps: int, branch: str 
     Returns
     -------
     bool
-        Whether the compiled core is loaded (``engine="auto"`` will use it).
+        Whether the compiled core is loaded (``engine="auto"`` will use it); False, with nothing
+        compiled, when the problem's digital loop has more than the core runs
+        (:func:`compiled_core_lacks6`).
     """
     from lyapforce.simulation import fastsim6
 
     if fastsim6.unsupported_reason6(arm) is not None:
         return False
+    if problem.simulation.sample_period > 0 and compiled_core_lacks6(problem.sensor, problem.controller):
+        return False  # the problem's digital loop runs in the Python loop: nothing to compile for it
     if not (fastsim6.is_ready6() or int(steps) >= fastsim6.COMPILE_WORTH_STEPS6):
         return False
     try:  # one step on the compiled engine loads (or compiles) the kernel into this process
@@ -591,7 +747,8 @@ def _engine6(engine: Engine, arm: Arm6, steps: int) -> Engine:
 
 
 def _result(common: dict[str, Any], t: Array, q: Array, x: Array, f: Array, *, wall: float, task: _Task6,
-            L: float, max_pen: float, losses: int, diverged: bool) -> Arm6Result:
+            L: float, max_pen: float, losses: int, diverged: bool,
+            samples: dict[str, Array] | None = None) -> Arm6Result:
     """The run's :class:`Arm6Result` from its kept samples (both loops)."""
     x_inf, f_d, phi_d = task.x_inf, task.f_d, task.phi_d
     x_final, f_final = x[-1], f[-1]
@@ -615,4 +772,6 @@ def _result(common: dict[str, Any], t: Array, q: Array, x: Array, f: Array, *, w
         max_penetration=float(max_pen), contact_losses=int(losses), diverged=bool(diverged),
         wall_time=wall, real_time_factor=simulated / wall if wall > 0 else math.inf, metrics=metrics,
     )
-    return Arm6Result(summary=summary, t=t, q=q, x=x, f=f)
+    s = samples or {}
+    return Arm6Result(summary=summary, t=t, q=q, x=x, f=f, t_samples=s.get("t"), f_measured=s.get("f_measured"),
+                      force_integral=s.get("force_integral"), x_d=s.get("x_d"))

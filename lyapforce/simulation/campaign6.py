@@ -356,7 +356,8 @@ class Campaign6Options:
         Simulated time of each run, s (default: the problem's).
     sample_period : float, optional
         Controller period T, s (default: the problem's; T > 0 holds the law's torque over each
-        period with an ideal sensor, as ``lyapforce simulate`` does).
+        period, through the problem's digital loop — its ``[sensor]`` filter and delay, integral
+        variant, set-point ramp and computation delay — as ``lyapforce simulate`` does).
     uncertainty : Uncertainty6, optional
         What to vary.
     branch : str, optional
