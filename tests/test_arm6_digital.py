@@ -93,7 +93,9 @@ def test_sensed_force_is_an_independent_first_order_filter_of_the_raw_force():
 
 def _unplanned(controller, duration=0.6):
     p = _problem(controller=controller)
-    return p, simulate_arm6(p, FAST, branch=BRANCH, duration=duration, sample_period=T, scenario="unplanned")
+    # the Python loop: the compiled core (which "auto" may pick for the printed integral) keeps no samples
+    return p, simulate_arm6(p, FAST, branch=BRANCH, duration=duration, sample_period=T, scenario="unplanned",
+                            engine="python")
 
 
 def _first_contact(p, r):
@@ -143,7 +145,7 @@ def test_ramp_moves_the_set_point_at_the_speed_limit_in_x():
 
 def test_computation_delay_changes_the_run_and_nothing_else_at_the_first_sample():
     runs = [simulate_arm6(_problem(controller={"computation_delay": cd}), FAST, branch=BRANCH, duration=0.05,
-                          sample_period=T) for cd in (0, 1)]
+                          sample_period=T, engine="python") for cd in (0, 1)]
     # the first period holds w_0 either way; after it the late command shows
     np.testing.assert_array_equal(runs[0].q[1], runs[1].q[1])
     assert np.max(np.abs(runs[0].q[-1] - runs[1].q[-1])) > 1e-9

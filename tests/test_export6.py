@@ -303,3 +303,85 @@ def test_the_six_dof_header_compiles_as_cpp17(ctrl6, tmp_path):
     r = subprocess.run([cxx, "-std=c++17", "-Wall", "-Wextra", "-Werror", str(tmp_path / "use.cpp"), "-o",
                         str(tmp_path / "use")], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+@pytest.mark.slow  # a design at the example's bounds (no new bounds) and 1.5 s of the 6-joint arm, twice
+@pytest.mark.parametrize("late", [0, 1], ids=["no-computation-delay", "computation-delay"])
+def test_the_exported_python_controller_replays_the_six_joint_digital_loop(run6, arm, tmp_path, late):
+    """The exported Python module with a filtered, delayed sensor, the in_contact integral and a
+    set-point ramp drives the 6-joint arm (Pinocchio's ABA, RK4, the torque held over T) through
+    the unplanned contact: the run is simulate_arm6's digital loop (the joint trajectories agree
+    to 1e-9 relative, as the C replay above), and the exported state's measured force, set point
+    and integral are the simulation's at every sample (1e-9 N, 1e-12 m, 1e-9 N·s).
+
+    With a one-sample computation delay the simulation holds the joint torque computed at the
+    previous sample, ``τ_{j-1} = J_x(q_{j-1})ᵀ u_{j-1} + g_Q(q_{j-1})`` (the digital loop's step 6
+    delays the command as computed); the export returns ``u_{j-1}``, so the replay maps it through
+    the previous sample's ``J_x`` and ``g_Q`` to drive the same loop (mapping it through the
+    current sample's differs by O(q̇ T): about 4e-5 rad in this run)."""
+    import dataclasses
+
+    from lyapforce.simulation.arm6 import Arm6RunOptions, _task6, simulate_arm6
+    from lyapforce.spec import SensorSpec
+
+    base = run6.problem
+    problem = dataclasses.replace(
+        base, sensor=SensorSpec(cutoff_hz=40.0, delay_samples=2),
+        controller=dataclasses.replace(base.controller, integral="in_contact", approach_speed_limit=0.1,
+                                       computation_delay=late))
+    gains = Gains(5000.0, 500.0, 0.0, 20.0)
+    ctrl = controller_export(design(problem, gains, bounds=run6.bounds, show_progress=False), forced=True)
+    assert ctrl.sensor.states > 0 and ctrl.computation_delay == late and ctrl.approach_speed == 0.1
+    path = tmp_path / f"lyapforce_controller6_chain{late}.py"
+    path.write_text(python_module(ctrl))
+    spec = importlib.util.spec_from_file_location(f"lyapforce_controller6_chain{late}", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+
+    T, duration = problem.simulation.sample_period, 1.5
+    ref = simulate_arm6(problem, gains, arm=arm, engine="python", duration=duration, sample_period=T,
+                        record_every=1, scenario="unplanned")
+    task = _task6(problem, arm, ref.summary.branch, Arm6RunOptions(scenario="unplanned"), problem.controller)
+    model, data = arm.model, arm.model.createData()
+    n6 = np.concatenate([task.n_p, np.zeros(3)])
+
+    def contact(x):
+        pen = float(task.n_p @ (x[:3] - task.x0p))
+        return task.k * pen * n6 if pen > 0.0 else np.zeros(6)
+
+    def accel(q, qd, tau):
+        Jx = arm.jacobian_x(q)
+        return np.array(pin.aba(model, data, q, qd, tau - Jx.T @ contact(arm.coords(q))))
+
+    params, state = mod.certified_params(), mod.State()
+    q, qd = task.q0.copy(), np.zeros(6)
+    qs, fms, xds, ws = [q.copy()], [], [], []
+    q_map = q  # the sample whose J_x and g_Q map the returned u (the previous one under the delay)
+    for j in range(int(round(duration / T))):
+        p, R = arm.pose(q)
+        x, xdot = mod.coordinates(R.ravel().tolist(), p.tolist(), (arm.jacobian(q) @ qd).tolist())
+        ws.append(list(state.w))
+        u = mod.step(params, state, x, xdot, contact(np.array(x)).tolist(), [0.0] * 6)
+        fms.append(state.fm)
+        xds.append(state.xd)
+        q_at = q_map if late and j > 0 else q
+        tau = arm.jacobian_x(q_at).T @ np.array(u) + arm.gravity(q_at)
+        q_map = q
+        h = T
+        a1 = accel(q, qd, tau)
+        a2 = accel(q + 0.5 * h * qd, qd + 0.5 * h * a1, tau)
+        a3 = accel(q + 0.5 * h * (qd + 0.5 * h * a1), qd + 0.5 * h * a2, tau)
+        a4 = accel(q + h * (qd + 0.5 * h * a2), qd + h * a3, tau)
+        v2, v3, v4 = qd + 0.5 * h * a1, qd + 0.5 * h * a2, qd + h * a3
+        q, qd = q + h / 6 * (qd + 2 * v2 + 2 * v3 + v4), qd + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+        qs.append(q.copy())
+    qs = np.array(qs)
+    assert qs.shape == ref.q.shape
+    assert float(np.max(np.abs(qs - ref.q))) <= 1e-9 * float(np.max(np.abs(ref.q)))
+    np.testing.assert_allclose(np.array(fms), ref.f_measured, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.array(xds), ref.x_d, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(np.array(ws), ref.force_integral, rtol=0, atol=1e-9)
+    # the run touched the plane after free space, so the gate and the ramp were both exercised
+    fn = ref.f_measured @ n6
+    assert fn[0] == 0.0 and fn.max() > 1.0
+    assert float(np.linalg.norm(ref.x_d[0] - ref.x_d[-1])) > 0.01

@@ -232,7 +232,9 @@ def _simulate() -> dict[str, Any]:
     from lyapforce.simulation.simulate import SimulationSummary
 
     three = _merged(_design(), dataclass_schema(SimulationSummary), optional=("note",), note={"type": "string"})
-    six = _merged(_design(), optional=("note",), summary=dataclass_schema(Arm6Summary), dof={"const": 6},
+    # a digital run's loop (DigitalLoop.document()), null in continuous time
+    summary6 = with_properties(dataclass_schema(Arm6Summary), digital_loop={"type": ["object", "null"]})
+    six = _merged(_design(), optional=("note",), summary=summary6, dof={"const": 6},
                   coordinates_text={"type": "string"}, note={"type": "string"})
     return {"anyOf": [three, six]}
 

@@ -62,7 +62,7 @@ from lyapforce.derivation.results import control_laws
 from lyapforce.errors import LyapforceError, SimulationError, SpecError
 from lyapforce.plant.operational import Arm6, load_arm6
 from lyapforce.runtime.options import member, merged_options
-from lyapforce.simulation.digital import SampleController, analog_period
+from lyapforce.simulation.digital import ContactPlant, SampleController, analog_period
 from lyapforce.simulation.simulate import RunEnd, SimulationMetrics, _Setup, run_metrics
 from lyapforce.spec import (
     ControllerSpec,
@@ -537,7 +537,8 @@ class _Task6:
         return np.concatenate([self.n_p, np.zeros(3)])
 
 
-def _task6(problem: Problem, arm: Arm6, branch: str, o: Arm6RunOptions, cspec: ControllerSpec) -> _Task6:
+def _task6(problem: Problem, arm: Arm6, branch: str, o: Arm6RunOptions,
+           cspec: ControllerSpec | None = None) -> _Task6:
     """The start on the undeformed plane (``unplanned``: ``simulation.start_offset`` off it, in
     free space), ``tangential_offset`` off x_d along it and ``orientation_offset`` off φ_d, on
     ``branch``; the set points and the equilibrium (12)-(13)."""
@@ -568,7 +569,8 @@ def _task6(problem: Problem, arm: Arm6, branch: str, o: Arm6RunOptions, cspec: C
     # moved from the start to x_d along a straight line in x = (p, L·φ) at that speed, as the
     # exported controller does (its ramp starts at the x of the first sample)
     z6 = np.zeros(6)
-    setup = _Setup(q, z6, z6, x_d, x_d, 0.0, np.asarray(arm.coords(q), dtype=float), cspec.approach_speed_limit)
+    speed = None if cspec is None else cspec.approach_speed_limit
+    setup = _Setup(q, z6, z6, x_d, x_d, 0.0, np.asarray(arm.coords(q), dtype=float), speed)
     return _Task6(q, x_d, f_d, n_p, x0p, k, x_inf, f_inf, phi_d, setup)
 
 
@@ -638,6 +640,7 @@ def _python_loop6(arm: Arm6, gains: Gains, task: _Task6, common: dict[str, Any],
     T = h * substeps
     assert ctl is not None or not digital
     c0 = float(n6[:3] @ x0p)
+    plant = ContactPlant(kin_x, aba, n6, c0, k)
     setup = task.setup
     ramp = digital and setup is not None and setup.ramp_speed is not None
     q, qd, w = task.q0.copy(), np.zeros(6), np.zeros(6)
@@ -667,8 +670,7 @@ def _python_loop6(arm: Arm6, gains: Gains, task: _Task6, common: dict[str, Any],
             tau_held = ctl.hold(tau)
         if digital and ctl.analog is not None:
             # the analog filter integrated with the plant over the step (the 3-coordinate loop's)
-            q, qd, ctl.analog_state = analog_period(q, qd, ctl.analog_state, tau_held, h, 1, ctl.analog,
-                                                    kin_x, aba, n6, c0, k)
+            q, qd, ctl.analog_state = analog_period(q, qd, ctl.analog_state, tau_held, h, 1, ctl.analog, plant)
         else:
             q, qd, w = rk4(q, qd, w, tau_held if digital else None)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))) or float(np.max(np.abs(qd))) > _QD_MAX:

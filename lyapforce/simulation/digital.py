@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import collections
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -25,7 +26,7 @@ import numpy as np
 from lyapforce.derivation.results import control_laws
 from lyapforce.spec import IntegralVariant, SensorSpec
 
-__all__ = ["SampleController", "analog_period", "sensor_filters"]
+__all__ = ["ContactPlant", "SampleController", "analog_period", "sensor_filters"]
 
 Array = np.ndarray
 
@@ -195,10 +196,33 @@ class SampleController:
         return tau
 
 
+@dataclass(frozen=True, eq=False)
+class ContactPlant:
+    """The arm on the elastic plane, as :func:`analog_period` integrates it (either loop's arm).
+
+    Parameters
+    ----------
+    kin : callable
+        ``q -> (x, J)``: the m coordinates and their Jacobian ``∂x/∂q``.
+    aba : callable
+        ``(q, q̇, τ) -> q̈``, the arm's forward dynamics.
+    n : (m,) array
+        The plane's normal (``(n_p, 0₃)`` at m = 6).
+    c0 : float
+        ``nᵀ x0``, m.
+    k : float
+        Stiffness, N/m.
+    """
+
+    kin: Callable[[Array], tuple[Array, Array]]
+    aba: Callable[[Array, Array, Array], Array]
+    n: Array
+    c0: float
+    k: float
+
+
 def analog_period(q: Array, qd: Array, Xa: Array, tau: Array, h: float, substeps: int,
-                  analog: tuple[Array, Array, Array], kin: Callable[[Array], tuple[Array, Array]],
-                  aba: Callable[[Array, Array, Array], Array], n: Array, c0: float,
-                  k: float) -> tuple[Array, Array, Array]:
+                  analog: tuple[Array, Array, Array], plant: ContactPlant) -> tuple[Array, Array, Array]:
     """One held period of the plant with the analog force filter integrated alongside (RK4).
 
     The filter ``Ẋ = A_f X + B_f fᵀ`` (one column per force component) takes the contact force
@@ -218,16 +242,8 @@ def analog_period(q: Array, qd: Array, Xa: Array, tau: Array, h: float, substeps
         RK4 steps.
     analog : tuple
         ``(A_f, B_f, C_f)`` of :func:`sensor_filters`.
-    kin : callable
-        ``q -> (x, J)``: the m coordinates and their Jacobian ``∂x/∂q``.
-    aba : callable
-        ``(q, q̇, τ) -> q̈``, the arm's forward dynamics.
-    n : (m,) array
-        The plane's normal (``(n_p, 0₃)`` at m = 6).
-    c0 : float
-        ``nᵀ x0``, m.
-    k : float
-        Stiffness, N/m.
+    plant : ContactPlant
+        The arm's kinematics and dynamics and the plane.
 
     Returns
     -------
@@ -236,6 +252,7 @@ def analog_period(q: Array, qd: Array, Xa: Array, tau: Array, h: float, substeps
     """
     Af, Bf, _ = analog
     bf = Bf[:, 0]
+    kin, aba, n, c0, k = plant.kin, plant.aba, plant.n, plant.c0, plant.k
     zero = np.zeros(n.shape[0])
 
     def deriv(q: Array, qd: Array, X: Array) -> tuple[Array, Array]:

@@ -67,7 +67,12 @@ from lyapforce.errors import LyapforceError, SimulationError, SpecError
 from lyapforce.plant.robots import Robot
 from lyapforce.runtime.limits import check_simulation
 from lyapforce.runtime.options import member, merged_options
-from lyapforce.simulation.digital import SampleController, analog_period, sensor_filters
+from lyapforce.simulation.digital import (
+    ContactPlant,
+    SampleController,
+    analog_period,
+    sensor_filters,
+)
 from lyapforce.simulation.record import RunRecord
 from lyapforce.spec import (
     Gains,
@@ -970,6 +975,7 @@ def _run_digital(
     # its update, integral update, computation delay, hold.
     ctl = SampleController(sensor, T, cspec, n=n, f_d=f_d, f_dn=f_dn, noise=noise)
     analog = ctl.analog
+    plant = ContactPlant(kin, aba, n, c0, k)
     ramp = setup.ramp_speed is not None
     rec = _Record()
     q, qd = setup.q0.copy(), setup.qd0.copy()
@@ -1007,8 +1013,7 @@ def _run_digital(
         tau = ctl.hold(tau)
         # 7. plant over one period with tau held (zero-order hold).
         if analog is not None:
-            q, qd, ctl.analog_state = analog_period(q, qd, ctl.analog_state, tau, h, substeps, analog,
-                                                    kin, aba, n, c0, k)
+            q, qd, ctl.analog_state = analog_period(q, qd, ctl.analog_state, tau, h, substeps, analog, plant)
             continue
         for s in range(substeps):
             if rk4:
