@@ -228,3 +228,13 @@ def test_simulate_cli_runs_the_six_dof_digital_loop(tmp_path):
     s = json.loads(r.stdout)["summary"]
     assert s["engine"] == "python" and s["digital_loop"]["delay_samples"] == 1
     assert "50 Hz first-order digital" in s["digital_loop"]["description"]
+
+
+@pytest.mark.slow  # bounds of the 6×6 B over the pose box (~15 s) and two point-model confirmation runs
+def test_envelope_of_a_six_dof_in_contact_problem_confirms_its_approach_limit(tmp_path):
+    # the in_contact integral bounds the approach speed, which the envelope confirms by nonlinear
+    # runs of the point model on the position channels (it refused the 6-DOF keys before)
+    path = _write(tmp_path, controller={"integral": "in_contact"})
+    r = CliRunner().invoke(app, ["envelope", str(path), "--kp", "5000", "--kd", "500", "--kf", "0", "--ki", "4"])
+    assert r.exit_code == 0, r.output
+    assert r.output.count("agrees with the analysis") == 2

@@ -720,7 +720,9 @@ def confirm_approach(
     Runs :func:`lyapforce.simulation.simulate.simulate` (``unplanned`` scenario, no tangential offset)
     on the point model with constant isotropic inertia ``worst_beta`` and the stiffness
     ``worst_stiffness`` of the limit, with unilateral contact and the problem's sensor and
-    integral variant, at ``(1 ∓ margin) speed_max``.
+    integral variant, at ``(1 ∓ margin) speed_max``. For a 6-DOF problem these are its position
+    channels (the envelope's B = βI, n = (n_p, 0)): the point model takes the problem without its
+    pose keys.
 
     Parameters
     ----------
@@ -751,11 +753,16 @@ def confirm_approach(
     robot = PointRobot(masses=(beta, beta, beta), weights=np.zeros((3, 3)))
     settle = problem.simulation.duration if settle is None else float(settle)
     depth = _setpoint_depth(problem)
+    three: dict[str, Any] = {}
+    if problem.six_dof:  # the point model runs the position channels: a 6-DOF problem's pose keys do not apply
+        ws = problem.workspace
+        three = {"workspace": replace(ws, **dict.fromkeys(ws.six_dof_keys)),
+                 "task": replace(problem.task, orientation=None)}
     out = []
     for factor, predicted in ((1.0 - margin, True), (1.0 + margin, False)):
         speed = limit.speed_max * factor
         cspec = replace(problem.controller, approach_speed_limit=speed)
-        prob = replace(problem, robot=RobotSpec(name="point"), environment=env, controller=cspec)
+        prob = replace(problem, robot=RobotSpec(name="point"), environment=env, controller=cspec, **three)
         duration = (problem.simulation.start_offset + max(depth, 0.0)) / speed + settle
         T = limit.sample_period
         res = simulate(prob, gains, scenario="unplanned", robot=robot, duration=duration,
