@@ -8,7 +8,9 @@ computed from it: the largest sample period and the spectral radius
 :func:`lyapforce.analysis.sampled.sampled_verdict`), the stiffest stable surface
 (:func:`lyapforce.analysis.stiffness.k_max_sampled`), the approach runs
 (:func:`lyapforce.simulation.approach.approach_runs`), the simulation's digital loop
-(:func:`lyapforce.simulation.simulate.simulate`) and tune's sample-period constraint
+(:func:`lyapforce.simulation.simulate.simulate`, and for a 6-DOF problem
+:func:`lyapforce.simulation.arm6.simulate_arm6`: both take each sample from
+:class:`lyapforce.simulation.digital.SampleController`) and tune's sample-period constraint
 (:class:`lyapforce.analysis.stiffness.SamplePeriodConstraint`). :meth:`DigitalLoop.describe`
 says it in one sentence, shown wherever a digital figure is.
 

@@ -8,8 +8,9 @@ sensor chain as the analysis models it (the discrete matrices of
 box, IK branches, stiffness range, T, what it does not cover), with the lyapforce version and
 the SHA-256 of the canonical problem JSON (:func:`problem_hash`).
 
-The loop it describes is the digital loop of :func:`lyapforce.simulation.simulate._run_digital`,
-sample ``j`` (``t_j = j T``), in this order (:data:`STEP_CONVENTION`, stated in every exported
+The loop it describes is the digital loop of :func:`lyapforce.simulation.simulate._run_digital`
+(at m = 6, of :func:`lyapforce.simulation.arm6.simulate_arm6`; both run
+:class:`lyapforce.simulation.digital.SampleController`), sample ``j`` (``t_j = j T``), in this order (:data:`STEP_CONVENTION`, stated in every exported
 file and replayed against the simulator in the tests):
 
 1. set point: ``x_d(t_j) = x_0 + min(1, v t_j / L) (x_target - x_0)``, ``L = ‖x_target - x_0‖``,

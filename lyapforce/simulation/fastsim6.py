@@ -11,6 +11,12 @@ Jacobian, the rotation vector and ``J_x = blockdiag(I₃, L J_l(φ)⁻¹) J`` (c
 is the derivation's generated component form (``control_laws().component``), compiled; the
 Python loop of :mod:`lyapforce.simulation.arm6` stays the independent reference the tests
 compare whole runs against.
+
+A digital run here is ZOH at T with an ideal force sensor and the printed integral, the command
+applied at the sample it is computed from, x_d held: a loop with more (a filter, a sensor delay,
+an integral variant, a set-point ramp, a computation delay;
+:func:`lyapforce.simulation.arm6.compiled_core_lacks6`) runs in the Python loop, which takes each
+sample from :class:`lyapforce.simulation.digital.SampleController`.
 """
 
 from __future__ import annotations
