@@ -228,13 +228,11 @@ def _envelope() -> dict[str, Any]:
 
 
 def _simulate() -> dict[str, Any]:
-    from lyapforce.simulation.arm6 import Arm6Summary
+    from lyapforce.export.report_json import arm6_summary_schema
     from lyapforce.simulation.simulate import SimulationSummary
 
     three = _merged(_design(), dataclass_schema(SimulationSummary), optional=("note",), note={"type": "string"})
-    # a digital run's loop (DigitalLoop.document()), null in continuous time
-    summary6 = with_properties(dataclass_schema(Arm6Summary), digital_loop={"type": ["object", "null"]})
-    six = _merged(_design(), optional=("note",), summary=summary6, dof={"const": 6},
+    six = _merged(_design(), optional=("note",), summary=arm6_summary_schema(), dof={"const": 6},
                   coordinates_text={"type": "string"}, note={"type": "string"})
     return {"anyOf": [three, six]}
 

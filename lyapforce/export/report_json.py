@@ -22,6 +22,7 @@ from lyapforce.export.schema import (
     obj,
     scope_schema,
     six_dof_schema,
+    with_properties,
 )
 from lyapforce.job import JobResult, envelope_scope_text, simulation_scope
 from lyapforce.plant.bounds import BoundsResult, six_dof_document
@@ -218,7 +219,7 @@ def job_document_schema() -> dict[str, Any]:
         "converged": {"type": "boolean"}, "lost_contact": {"type": "boolean"},
         "metrics": dataclass_schema(SimulationMetrics), "scope": scope,
         "branch": {"type": ["string", "null"]},
-        "six_dof": {"anyOf": [dataclass_schema(Arm6Summary), {"type": "null"}]},
+        "six_dof": {"anyOf": [arm6_summary_schema(), {"type": "null"}]},
     })
     campaign = obj({"summary": {"anyOf": [dataclass_schema(CampaignSummary), dataclass_schema(Campaign6Summary)]},
                     "peak_force": num, "scope": scope, "branch": {"type": ["string", "null"]}})
@@ -291,6 +292,18 @@ def job_document_schema() -> dict[str, Any]:
         "vary in time, and how strong the evidence is.",
         **schema,
     }
+
+
+def arm6_summary_schema() -> dict[str, Any]:
+    """The schema of a 6-DOF run's summary (:class:`lyapforce.simulation.arm6.Arm6Summary`), in
+    ``report.json`` and ``simulate --json``: a digital run's ``digital_loop`` is
+    :meth:`lyapforce.analysis.digital_loop.DigitalLoop.document` (null in continuous time).
+
+    Returns
+    -------
+    dict
+    """
+    return with_properties(dataclass_schema(Arm6Summary), digital_loop={"type": ["object", "null"]})
 
 
 #: Where the shipped schema of ``report.json`` lives.
