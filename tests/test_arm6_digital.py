@@ -205,7 +205,9 @@ GAIN_FLAGS = ["--kp", "5000", "--kd", "500", "--kf", "0", "--ki", "20"]
     ({"controller": {"integral": "in_contact"}, "simulation": {"sample_period": 0.0}}, [], "controller.integral"),
     ({}, ["--noise", "0.1"], "--noise"),
     ({"sensor": {"cutoff_hz": 50.0}}, ["--sample-period", "0"], "--sample-period"),
-], ids=["noise", "continuous-sensor", "continuous-variant", "noise-flag", "continuous-run-of-a-sensor"])
+    ({"simulation": {"sample_period": 0.0}}, ["--cutoff-hz", "100"], "--cutoff-hz"),
+], ids=["noise", "continuous-sensor", "continuous-variant", "noise-flag", "continuous-run-of-a-sensor",
+        "filter-flag-on-a-continuous-problem"])
 def test_what_is_still_not_modelled_exits_2_naming_the_field(tmp_path, tables, argv, field):
     path = _write(tmp_path, **tables)
     r = CliRunner().invoke(app, ["simulate", str(path), *GAIN_FLAGS, "--duration", "0.01", *argv])

@@ -106,7 +106,8 @@ def test_six_dof_defaults_are_filled_and_stated() -> None:
     ({"workspace": {"length_scale": -0.1}}, "workspace.length_scale", ">"),
     ({"workspace": {"reference_orientation": [math.pi, 0.0]}}, "workspace.reference_orientation", "three"),
     ({"task": {"orientation": [0.2, 0.0, 0.0]}}, "task.orientation", "outside"),
-    ({"simulation": {"sample_period": 0.001}, "sensor": {"cutoff_hz": 100.0}}, "sensor", "ideal force sensor"),
+    ({"simulation": {"sample_period": 0.001}, "sensor": {"noise_std": 0.1}}, "sensor.noise_std", "noise"),
+    ({"sensor": {"cutoff_hz": 100.0}}, "sensor", "sample_period"),
     ({"workspace": {"method": "proven"}}, "workspace.method", "sampled"),
     ({"design": {"max_force": 20.0}}, "design.max_force", "6-DOF"),
 ])
@@ -278,7 +279,7 @@ def test_tune_cli_on_the_six_dof_problem(example_bounds) -> None:  # noqa: ANN00
 
 @pytest.mark.parametrize("args", [
     ["simulate", str(EXAMPLE), "--scenario", "setpoint"],
-    ["simulate", str(EXAMPLE), "--cutoff-hz", "100"],
+    ["simulate", str(EXAMPLE), "--noise", "0.1"],
     ["campaign", str(EXAMPLE), "--runs", "1", "--scenario", "unplanned"],
 ])
 def test_flags_not_offered_in_6dof_refuse_before_any_work(args: list[str], tmp_path: Path,

@@ -105,6 +105,11 @@ def sensor_overrides(
             raise SpecError(SENSOR_FLAGS[name], exc.message) from None
         raise
     T = problem.simulation.sample_period if sample_period is None else sample_period
+    flag = next((SENSOR_FLAGS[k] for k in ("cutoff_hz", "delay_samples") if given.get(k)), None)
+    if T <= 0 and flag is not None:  # the flag asked for a sampled sensor on a continuous-time run
+        where = "--sample-period" if sample_period is not None else "simulation.sample_period"
+        raise SpecError(flag, f"a filter and a delay in samples model a digital sensor; this run is continuous-time: "
+                              f"give {where} > 0 (e.g. --sample-period 0.001), or drop {flag}.")
     spec.check_period(
         T,
         "--sample-period" if sample_period is not None else "simulation.sample_period",
