@@ -1015,7 +1015,7 @@ def _run_one(problem: Problem, made: Design, settings: JobSettings, robot: Any, 
     if problem.six_dof:
         r6 = simulate_arm6(problem, made.gains, arm=robot, duration=settings.duration,
                            sample_period=problem.simulation.sample_period, controller=controller,
-                           scenario=scenario)
+                           scenario=scenario, rho=made.rho)
         return Run(summary=r6.summary, trace=trace_of6(r6, settings.trace_points),
                    scope=simulation_scope(r6.summary.sample_period))
     res = simulate(problem, made.gains, controller=controller, scenario=scenario, rho=made.rho,

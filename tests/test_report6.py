@@ -172,6 +172,15 @@ def test_the_run_figure_draws_the_orientation_error(six_report) -> None:  # noqa
     # and it is the orientation of the run: ‖φ − φ_d‖ from x = (p, L·φ) at the trace's first sample
     assert run.trace.orientation_error[0] == pytest.approx(
         math.hypot(0.03, -0.02, 0.02), rel=1e-9)  # the run starts at φ_d + the default offset
+    # the next panel is V(t) of the whole arm (m = 6), the traces' own values, non-increasing
+    # under the paper's law in continuous time with the certificate's ρ
+    ax_v = fig.axes[4]
+    assert ax_v.get_ylabel() == "V (J)" and "m = 6" in ax_v.get_title()
+    paper = runs[0]
+    assert paper.trace.lyapunov is not None and paper.trace.rho == job.design.rho
+    v_line = ax_v.get_lines()[0]
+    np.testing.assert_allclose(v_line.get_ydata(), paper.trace.lyapunov, rtol=0, atol=0)
+    assert paper.summary.metrics.v_nonincreasing is True
 
 
 def test_trace_of6_against_the_run_arrays() -> None:
@@ -199,4 +208,35 @@ def test_trace_of6_against_the_run_arrays() -> None:
     assert m.peak_force == pytest.approx(max(0.0, float(np.max(r.f[:, :3] @ n))), rel=1e-15)
     assert m.max_penetration == pytest.approx(max(0.0, float(np.max(pen))), rel=1e-15)
     assert m.distance_to_equilibrium == r.summary.distance_to_equilibrium
-    assert m.v_nonincreasing is None  # V(t) is not evaluated for the 6-joint arm
+    assert m.v_nonincreasing is None and r.V is None  # no ρ given: V(t) is not evaluated
+
+
+def test_V6_of_a_run_against_an_independent_evaluation() -> None:
+    """V(t) of a continuous 6-joint run given ρ, against V = ½ zᵀPz built here from the run's
+    arrays: ẋ by central differences of x, w = ∫(f_d − f) by the trapezoid rule, B(x) from
+    :meth:`Arm6.operational` and s_n from (22) written out (rtol 2e-3: the differences are
+    O(h²) at h = 1 ms); under the paper's law it never increases."""
+    from lyapforce.analysis.closedloop import lyapunov_value
+    from lyapforce.plant.operational import load_arm6
+    from lyapforce.simulation.arm6 import simulate_arm6
+    from lyapforce.spec import Gains, load_problem
+
+    p = load_problem(EXAMPLE)
+    g, rho = Gains(5000.0, 500.0, 0.0, 4.16), 4.3
+    r = simulate_arm6(p, g, duration=0.3, engine="python", record_every=1, rho=rho)
+    assert r.V is not None and r.V.shape == r.t.shape and r.rho == rho
+    arm = load_arm6(p.robot, p.pose_box().coordinates)
+    s = r.summary
+    n, x0, k = np.asarray(s.normal), np.asarray(s.point), s.stiffness
+    x_inf, f_dn = np.asarray(s.x_inf), float(np.asarray(s.f_inf)[:3] @ n)
+    x_d = np.asarray(p.pose_box().x_of(p.task.position, p.task.orientation))
+    h = r.t[1] - r.t[0]
+    xdot = (r.x[2:] - r.x[:-2]) / (2 * h)
+    df = np.asarray(s.f_inf)[None, :3] - r.f[:, :3]
+    w = np.concatenate([[np.zeros(3)], np.cumsum(0.5 * h * (df[1:] + df[:-1]), axis=0)])
+    s_n = (w @ n - g.kp * (f_dn / k + n @ (x0 - x_d[:3])) / g.ki) / k  # (22) with d of (19)
+    for i in range(1, len(r.t) - 1, 37):
+        B = arm.operational(r.q[i]).B
+        z = np.concatenate([xdot[i - 1], x_inf - r.x[i], [s_n[i]]])
+        assert r.V[i] == pytest.approx(lyapunov_value(g, B, k, rho, z, n), rel=2e-3)
+    assert np.all(np.diff(r.V) <= 1e-9 * r.V.max())

@@ -386,7 +386,7 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: 
                    f"this run holds the law's torque over T = {num(T)} s ({loop_text})", err=True)
     with stage(f"simulate: 6-DOF {run.scenario} run, {controller} controller", quiet):
         res = simulate_arm6(prob, choice.gains, duration=duration, sample_period=T, substeps=1,
-                            controller=controller, scenario=run.scenario, sensor=sensor)
+                            controller=controller, scenario=run.scenario, sensor=sensor, rho=choice.rho)
     if run.plot is not None:
         from lyapforce.presentation.plots import save_figure, simulation_figure
         from lyapforce.simulation.traces import trace_of6

@@ -385,6 +385,31 @@ class Arm6:
         return np.array(_pin().nonLinearEffects(self.model, self.data, np.asarray(q, dtype=float),
                                                 np.asarray(qd, dtype=float)))
 
+    def inertias_x(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``B(x)`` and ``ẋ = J_x q̇`` along a run: stacks (N, 6, 6) kg and (N, 6) m/s.
+
+        ``B = J_x⁻ᵀ B_Q J_x⁻¹`` (= ``T(x)ᵀ Λ T(x)`` of :meth:`operational`, since
+        ``J_x = T⁻¹ J``), one Jacobian and one ``crba`` per row, the rest batched (V(t) of a
+        run; :meth:`operational` per row is several times slower).
+
+        Parameters
+        ----------
+        q, qd : (N, 6) arrays
+            Joint angles (rad) and speeds (rad/s).
+        """
+        q, qd = np.atleast_2d(np.asarray(q, dtype=float)), np.atleast_2d(np.asarray(qd, dtype=float))
+        crba = _pin().crba
+        Jx = np.empty((len(q), 6, 6))
+        M = np.empty((len(q), 6, 6))
+        for i, qi in enumerate(q):
+            Jx[i] = self.jacobian_x(qi)
+            M[i] = crba(self.model, self.data, qi)
+        lo = np.tril_indices(6, -1)
+        M[:, lo[0], lo[1]] = M[:, lo[1], lo[0]]  # crba fills the upper triangle
+        Jinv = np.linalg.inv(Jx)
+        B = np.einsum("nji,njk,nkl->nil", Jinv, M, Jinv)
+        return 0.5 * (B + np.swapaxes(B, 1, 2)), np.einsum("nij,nj->ni", Jx, qd)
+
     def operational(self, q: np.ndarray) -> OperationalState6:
         """``x``, ``B``, ``Λ``, ``g``, ``J``, ``J_x``, ``T`` and σ_min(J_x) at ``q``.
 

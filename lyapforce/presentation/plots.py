@@ -91,10 +91,11 @@ def simulation_figure(traces: Sequence[Trace], *, title: str = "") -> Figure:
     1. normal contact force ``nᵀf`` against ``f_dn`` (and the measurement when it differs);
     2. normal position error ``nᵀ(x − x∞)`` with x∞ of eq. (12), mm;
     3. tangential position error ``‖(I − nnᵀ)(x − x_d)‖``, mm (goes to 0);
-    4. the Lyapunov function V(t) of eqs. (29)–(30) (log scale; absent without ρ), or for the
-       6-joint arm (traces with ``orientation_error`` and no V) the orientation error
+    4. for the 6-joint arm (traces with ``orientation_error``) only: the orientation error
        ‖φ − φ_d‖, mrad;
-    5. penetration ``nᵀ(x − x0)``, mm, with free-space intervals shaded (one run) — the contact state.
+    5. the Lyapunov function V(t) of eqs. (29)–(30) (log scale; m = 6 for the 6-joint arm;
+       absent without ρ);
+    6. penetration ``nᵀ(x − x0)``, mm, with free-space intervals shaded (one run) — the contact state.
 
     Used by ``lyapforce simulate --plot`` (:func:`plot_simulation`) and by the report.
 
@@ -109,13 +110,16 @@ def simulation_figure(traces: Sequence[Trace], *, title: str = "") -> Figure:
     -------
     Figure
     """
-    fig = Figure(figsize=(7.0, 7.5), layout="constrained")
-    axes = fig.subplots(5, 1, sharex=True, height_ratios=[3, 3, 3, 3, 2])
-    ax_f, ax_n, ax_t, ax_v, ax_c = axes
+    orientation = any(tr.orientation_error is not None for tr in traces)
+    fig = Figure(figsize=(7.0, 8.9 if orientation else 7.5), layout="constrained")
+    if orientation:
+        axes = fig.subplots(6, 1, sharex=True, height_ratios=[3, 3, 3, 3, 3, 2])
+        ax_f, ax_n, ax_t, ax_o, ax_v, ax_c = axes
+    else:
+        axes = fig.subplots(5, 1, sharex=True, height_ratios=[3, 3, 3, 3, 2])
+        ax_f, ax_n, ax_t, ax_v, ax_c = axes
     fd = None
     has_v = False
-    orientation = all(tr.lyapunov is None for tr in traces) and any(
-        tr.orientation_error is not None for tr in traces)
     for i, tr in enumerate(traces):
         color = _COLORS.get(tr.controller, f"C{i}")
         label = _CONTROLLER_LABEL.get(tr.controller, tr.controller)
@@ -125,7 +129,7 @@ def simulation_figure(traces: Sequence[Trace], *, title: str = "") -> Figure:
         ax_n.plot(tr.t, 1e3 * np.asarray(tr.normal_error), color=color, lw=1.3)
         ax_t.plot(tr.t, 1e3 * np.asarray(tr.tangential_error), color=color, lw=1.3)
         if orientation and tr.orientation_error is not None:
-            ax_v.plot(tr.t, 1e3 * np.asarray(tr.orientation_error), color=color, lw=1.3)
+            ax_o.plot(tr.t, 1e3 * np.asarray(tr.orientation_error), color=color, lw=1.3)
         if tr.lyapunov is not None:
             v = np.asarray(tr.lyapunov, dtype=float)
             if np.any(np.isfinite(v) & (v > 0)):
@@ -155,18 +159,18 @@ def simulation_figure(traces: Sequence[Trace], *, title: str = "") -> Figure:
     ax_f.set_ylabel("normal force (N)")
     ax_n.set_ylabel(NORMAL_ERROR_LABEL)
     ax_t.set_ylabel("tangential\nerror (mm)")
-    ax_v.set_ylabel("orientation\nerror (mrad)" if orientation else "V (J)")
+    ax_v.set_ylabel("V (J)")
     if orientation:
-        ax_v.set_title("orientation error ‖φ − φ$_d$‖ (6-DOF, x = (p, L·φ)); V(t) not evaluated for the 6-joint arm",
-                       fontsize="small")
-    elif not has_v:
+        ax_o.set_ylabel("orientation\nerror (mrad)")
+        ax_o.set_title("orientation error ‖φ − φ$_d$‖ (6-DOF, x = (p, L·φ))", fontsize="small")
+    if not has_v:
         ax_v.text(0.5, 0.5, "V(t) not computed (no certificate ρ)", ha="center", va="center",
                   transform=ax_v.transAxes)
     rhos = {tr.rho for tr in traces if tr.rho is not None}
     if has_v and len(rhos) == 1:
         periods = {tr.sample_period for tr in traces if tr.lyapunov is not None}
         digital = max(periods, default=0.0)
-        ax_v.set_title(f"Lyapunov function (29)-(30), ρ = {rhos.pop():.3g} 1/s"
+        ax_v.set_title(f"Lyapunov function (29)-(30){', m = 6' if orientation else ''}, ρ = {rhos.pop():.3g} 1/s"
                        + ("" if digital == 0 else f"; for reference only (digital loop, T = {digital * 1e3:.3g} ms)"),
                        fontsize="small")
     if any(tr.penetration is not None for tr in traces):

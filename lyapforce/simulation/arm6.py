@@ -203,7 +203,8 @@ class Arm6Summary:
     metrics : SimulationMetrics, optional
         The outcomes the 3-coordinate runs report (:func:`lyapforce.simulation.simulate.run_metrics`
         on the kept samples): force error, overshoot, settling, peak force, contact losses, and
-        ``converged`` with ``distance_to_equilibrium`` in x = (p, L·φ); V(t) is not evaluated.
+        ``converged`` with ``distance_to_equilibrium`` in x = (p, L·φ); V(t)'s judgement (non-
+        increasing, in continuous time under the law (16)) when the run was given ρ.
     """
 
     robot: str
@@ -243,6 +244,9 @@ class Arm6Summary:
 class Arm6Result:
     """A 6-DOF run: its summary and trajectories (``t`` (N,), ``q`` (N, 6), ``x`` (N, 6), ``f`` (N, 6)).
 
+    ``V`` (N,): V(t) = ½ zᵀPz of (29)-(30) at m = 6 with the certificate's ``rho`` at every kept
+    sample (None when no ρ was given, or the run diverged).
+
     A digital run of the Python loop also keeps, at every sample ``t_j`` (``t_samples``, (S,)),
     what the controller saw and held: the measured force ``m_j`` after the sensor chain
     (``f_measured``, (S, 6), N), the integral ``σ_j`` the command used (``force_integral``, (S,
@@ -258,6 +262,8 @@ class Arm6Result:
     f_measured: Array | None = None
     force_integral: Array | None = None
     x_d: Array | None = None
+    V: Array | None = None
+    rho: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The summary as JSON-ready data (``lyapforce simulate --json``)."""
@@ -314,6 +320,9 @@ class Arm6RunOptions:
     controller_spec : ControllerSpec, optional
         Integral variant, set-point ramp and computation delay (default the problem's
         ``[controller]``); a continuous-time run takes the printed integral and no ramp only.
+    rho : float, optional
+        ρ of the certificate, 1/s: V(t) = ½ zᵀPz of (29)-(30) at m = 6 is evaluated along the
+        run (:func:`lyapforce.analysis.closedloop.lyapunov_values`); None: not evaluated.
     """
 
     duration: float | None = None
@@ -330,6 +339,7 @@ class Arm6RunOptions:
     engine: Engine = Engine.AUTO
     sensor: SensorSpec | None = None
     controller_spec: ControllerSpec | None = None
+    rho: float | None = None
 
     def __post_init__(self) -> None:
         # a switch given as its string is taken as its member; an unknown one is refused by name
@@ -434,7 +444,9 @@ def simulate_arm6(
             gains=gains, **timing))
         wall = time.perf_counter() - t0
         return _result(common, r6.t, r6.q, r6.x, r6.f, wall=wall, task=task, L=L, max_pen=r6.max_penetration,
-                       losses=r6.contact_losses, diverged=r6.diverged)
+                       losses=r6.contact_losses, diverged=r6.diverged,
+                       states={"qd": r6.qd, "w": r6.w, "x_d": np.broadcast_to(task.x_d, r6.x.shape)},
+                       lyapunov=_lyapunov6(arm, gains, _opts.rho, task, _opts.controller, digital))
     m_d = None
     if _opts.controller == Controller.FULL:
         m_d = (float(np.linalg.eigvalsh(arm.operational(task.q0).B)[-1]) if _opts.desired_mass is None
@@ -444,7 +456,8 @@ def simulate_arm6(
     if digital:
         ctl = SampleController(sensor, float(_opts.sample_period), cspec, n=task.n6, f_d=task.f_d,
                                f_dn=float(problem.task.force))
-    return _python_loop6(arm, gains, task, common, m_d=m_d, ctl=ctl, **timing)
+    return _python_loop6(arm, gains, task, common, m_d=m_d, ctl=ctl,
+                         lyapunov=_lyapunov6(arm, gains, _opts.rho, task, _opts.controller, digital), **timing)
 
 
 def compiled_core_lacks6(sensor: SensorSpec, cspec: ControllerSpec) -> tuple[str, ...]:
@@ -576,7 +589,7 @@ def _task6(problem: Problem, arm: Arm6, branch: str, o: Arm6RunOptions,
 
 def _python_loop6(arm: Arm6, gains: Gains, task: _Task6, common: dict[str, Any], *, h: float, steps: int,
                   substeps: int, digital: bool, record_every: int, m_d: float | None = None,
-                  ctl: SampleController | None = None) -> Arm6Result:
+                  ctl: SampleController | None = None, lyapunov: _Lyapunov6 | None = None) -> Arm6Result:
     """The reference loop: RK4 on ``(q, q̇, w)`` with Pinocchio's ABA (the module docstring);
     ``m_d`` given: full compensation (9)+(11) instead of the law (16). A digital run (``ctl``,
     :class:`lyapforce.simulation.digital.SampleController`) takes each sample's measured force,
@@ -645,6 +658,7 @@ def _python_loop6(arm: Arm6, gains: Gains, task: _Task6, common: dict[str, Any],
     ramp = digital and setup is not None and setup.ramp_speed is not None
     q, qd, w = task.q0.copy(), np.zeros(6), np.zeros(6)
     ts, qs, xs, fs = [0.0], [q.copy()], [arm.coords(q)], [contact(arm.coords(q))[0]]
+    kept: dict[str, list[Array]] = {"qd": [qd.copy()], "w": [w.copy()], "x_d": [np.asarray(task.x_d, dtype=float)]}
     samples: dict[str, list[Any]] = {"t": [], "f_measured": [], "force_integral": [], "x_d": []}
     max_pen, losses, in_contact, diverged = 0.0, 0, False, False
     tau_held: Array | None = None
@@ -690,10 +704,14 @@ def _python_loop6(arm: Arm6, gains: Gains, task: _Task6, common: dict[str, Any],
             qs.append(q.copy())
             xs.append(x)
             fs.append(f)
+            kept["qd"].append(qd.copy())
+            kept["w"].append(np.array(w, dtype=float))
+            kept["x_d"].append(np.asarray(x_d, dtype=float))
     wall = time.perf_counter() - t0
     sampled = {key: np.array(v) for key, v in samples.items()} if digital else None
     return _result(common, np.array(ts), np.array(qs), np.array(xs), np.array(fs), wall=wall, task=task,
-                   L=arm.L, max_pen=max_pen, losses=losses, diverged=diverged, samples=sampled)
+                   L=arm.L, max_pen=max_pen, losses=losses, diverged=diverged, samples=sampled,
+                   states={key: np.array(v) for key, v in kept.items()}, lyapunov=lyapunov)
 
 
 def prepare6(problem: Problem, gains: Gains, arm: Arm6, steps: int, branch: str | None = None) -> bool:
@@ -748,10 +766,40 @@ def _engine6(engine: Engine, arm: Arm6, steps: int) -> Engine:
     return Engine.PYTHON
 
 
+@dataclass(frozen=True, eq=False)
+class _Lyapunov6:
+    """What V(t) of a run needs besides its states: the arm, gains, ρ and whether the proof may
+    apply (continuous time and the law (16), as for the 3-coordinate runs)."""
+
+    arm: Arm6
+    gains: Gains
+    rho: float
+    proof_may_apply: bool
+
+    def along(self, task: _Task6, q: Array, x: Array, states: dict[str, Array]) -> Array:
+        """V(t) = ½ zᵀPz (29)-(30) at m = 6 at every kept sample,
+        :func:`lyapforce.analysis.closedloop.lyapunov_values` with B(x) and ẋ from
+        :meth:`lyapforce.plant.operational.Arm6.inertias_x`."""
+        from lyapforce.analysis.closedloop import EquilibriumInputs, lyapunov_values
+
+        B, xdot = self.arm.inertias_x(q, states["qd"])
+        at = EquilibriumInputs(task.n_p, task.x0p, task.k, states["x_d"], float(task.f_d[:3] @ task.n_p))
+        return lyapunov_values(B, xdot, x, states["w"], gains=self.gains, rho=self.rho, at=at)
+
+
+def _lyapunov6(arm: Arm6, gains: Gains, rho: float | None, task: _Task6, controller: Controller,
+               digital: bool) -> _Lyapunov6 | None:
+    """V(t)'s inputs when ρ is given (a certificate's), else None (not evaluated)."""
+    if rho is None:
+        return None
+    return _Lyapunov6(arm, gains, float(rho), proof_may_apply=not digital and controller == Controller.PAPER)
+
+
 def _result(common: dict[str, Any], t: Array, q: Array, x: Array, f: Array, *, wall: float, task: _Task6,
             L: float, max_pen: float, losses: int, diverged: bool,
-            samples: dict[str, Array] | None = None) -> Arm6Result:
-    """The run's :class:`Arm6Result` from its kept samples (both loops)."""
+            samples: dict[str, Array] | None = None, states: dict[str, Array] | None = None,
+            lyapunov: _Lyapunov6 | None = None) -> Arm6Result:
+    """The run's :class:`Arm6Result` from its kept samples (both loops); V(t) when ``lyapunov``."""
     x_inf, f_d, phi_d = task.x_inf, task.f_d, task.phi_d
     x_final, f_final = x[-1], f[-1]
     phi_final = x_final[3:] / L
@@ -763,7 +811,11 @@ def _result(common: dict[str, Any], t: Array, q: Array, x: Array, f: Array, *, w
     end = RunEnd(distance=dist, tangential=float(np.linalg.norm((np.eye(3) - nn) @ (task.x_d[:3] - x_final[:3]))),
                  reason=f"joint speed above {_QD_MAX:g} rad/s or a non-finite state" if diverged else None,
                  divergence_time=simulated if diverged else None)
-    metrics = run_metrics(t, fn, delta, f_dn=float(task.f_d[:3] @ task.n_p), end=end, t_event=0.0, t_still=None)
+    V = None
+    if lyapunov is not None and states is not None and not diverged:
+        V = lyapunov.along(task, q, x, states)
+    metrics = run_metrics(t, fn, delta, f_dn=float(task.f_d[:3] @ task.n_p), end=end, t_event=0.0, t_still=None,
+                          V=V, proof_may_apply=lyapunov is not None and lyapunov.proof_may_apply)
     summary = Arm6Summary(
         **common, duration=simulated, x_final=x_final.tolist(), f_final=f_final.tolist(),
         phi_final=phi_final.tolist(),
@@ -776,4 +828,5 @@ def _result(common: dict[str, Any], t: Array, q: Array, x: Array, f: Array, *, w
     )
     s = samples or {}
     return Arm6Result(summary=summary, t=t, q=q, x=x, f=f, t_samples=s.get("t"), f_measured=s.get("f_measured"),
-                      force_integral=s.get("force_integral"), x_d=s.get("x_d"))
+                      force_integral=s.get("force_integral"), x_d=s.get("x_d"), V=V,
+                      rho=None if lyapunov is None else lyapunov.rho)

@@ -228,6 +228,7 @@ def _loop6(mdl, q0, x_d, f_d, nrm, c0, k, R0T, L, gains, h, n_steps, substeps, d
     n = q0.shape[0]
     n_rec = n_steps // record_every + 2
     t_o, q_o, x_o, f_o = np.empty(n_rec), np.empty((n_rec, n)), np.empty((n_rec, 6)), np.empty((n_rec, 6))
+    qd_o, w_o = np.empty((n_rec, n)), np.empty((n_rec, 6))
     ws = _fs._workspace(n)
     q, qd, w = q0.copy(), np.zeros(n), np.zeros(6)
     tau = np.zeros(n)
@@ -252,6 +253,7 @@ def _loop6(mdl, q0, x_d, f_d, nrm, c0, k, R0T, L, gains, h, n_steps, substeps, d
                 in_contact = False
         if i == 0 or i % record_every == 0 or i == n_steps:
             t_o[rec], q_o[rec], x_o[rec], f_o[rec] = i * h, q, x, f
+            qd_o[rec], w_o[rec] = qd, w
             rec += 1
         if i == n_steps:
             break
@@ -278,7 +280,7 @@ def _loop6(mdl, q0, x_d, f_d, nrm, c0, k, R0T, L, gains, h, n_steps, substeps, d
         if bad:
             diverged = True
             break
-    return rec, done, diverged, max_pen, losses, t_o, q_o, x_o, f_o
+    return rec, done, diverged, max_pen, losses, t_o, q_o, x_o, f_o, qd_o, w_o
 
 
 @dataclass(frozen=True)
@@ -331,7 +333,8 @@ class Run6:
 
 @dataclass(frozen=True)
 class Record6:
-    """What a compiled 6-joint run returns: the kept samples and the step-by-step counts."""
+    """What a compiled 6-joint run returns: the kept samples (``qd`` the joint speeds, ``w`` the
+    force integral, for V(t)) and the step-by-step counts."""
 
     t: Array
     q: Array
@@ -341,6 +344,8 @@ class Record6:
     diverged: bool
     max_penetration: float
     contact_losses: int
+    qd: Array | None = None
+    w: Array | None = None
 
 
 def run6(model: _fs.CompiledModel, run: Run6) -> Record6:
@@ -364,13 +369,13 @@ def run6(model: _fs.CompiledModel, run: Run6) -> Record6:
             np.array([g.kp, g.kd, g.kf, g.ki], dtype=float), float(run.h), int(run.steps), int(run.substeps),
             bool(run.digital), int(run.record_every))
     try:
-        rec, done, diverged, max_pen, losses, t, q, x, f = _loop6(*args)
+        rec, done, diverged, max_pen, losses, t, q, x, f, qd, w = _loop6(*args)
     except SystemError as exc:
         if interrupted(exc):
             raise KeyboardInterrupt from None
         raise
     return Record6(t[:rec].copy(), q[:rec].copy(), x[:rec].copy(), f[:rec].copy(), int(done), bool(diverged),
-                   float(max_pen), int(losses))
+                   float(max_pen), int(losses), qd[:rec].copy(), w[:rec].copy())
 
 
 def is_ready6() -> bool:

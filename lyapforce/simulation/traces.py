@@ -129,7 +129,8 @@ def trace_of6(result: Any, points: int | None = None) -> Trace:
     """The :class:`Trace` of a 6-DOF run (:class:`lyapforce.simulation.arm6.Arm6Result`).
 
     The position part of x = (p, L·φ) gives the force, normal and tangential errors as for the
-    3-coordinate arm; ``orientation_error`` is ‖φ − φ_d‖; V(t) is not evaluated (None).
+    3-coordinate arm; ``orientation_error`` is ‖φ − φ_d‖; ``lyapunov`` is the run's V(t) at m = 6
+    (None when the run was not given ρ).
 
     Parameters
     ----------
@@ -160,11 +161,11 @@ def trace_of6(result: Any, points: int | None = None) -> Trace:
         force_desired=float(np.asarray(s.f_inf, dtype=float)[:3] @ n),
         normal_error=(p - p_inf) @ n,
         tangential_error=np.linalg.norm(tangential, axis=1),
-        lyapunov=None,
+        lyapunov=None if result.V is None else np.asarray(result.V, dtype=float)[idx],
         in_contact=pen > 0.0,
         penetration=pen,
         controller=Controller(s.controller),
-        rho=None,
+        rho=result.rho,
         divergence=None if m is None or not m.diverged else m.divergence_reason,
         divergence_time=None if m is None or not m.diverged else m.divergence_time,
         sample_period=float(s.sample_period),
