@@ -75,12 +75,12 @@ def test_rotation_vector_matches_pinocchio_log3(angle):
 
 @pytest.mark.parametrize("timing", [dict(), dict(sample_period=2e-3, substeps=2)], ids=["continuous", "digital"])
 def test_compiled_runs_match_the_python_loop(problem, arm, timing):
-    kw = dict(duration=0.4, record_every=5, **timing)
+    kw = dict(duration=0.4, record_every=5, rho=1.0, **timing)  # rho: V(t) from the kept q̇ and w too
     py = simulate_arm6(problem, GAINS, arm=arm, engine="python", **kw)
     fast = simulate_arm6(problem, GAINS, arm=arm, engine="compiled", **kw)
     assert (py.summary.engine, fast.summary.engine) == ("python", "compiled")
     np.testing.assert_array_equal(py.t, fast.t)
-    for name in ("q", "x", "f"):
+    for name in ("q", "x", "f", "V"):
         a, b = getattr(py, name), getattr(fast, name)
         assert float(np.max(np.abs(a - b))) <= TRAJ_RTOL * max(float(np.max(np.abs(a))), 1e-300), name
     sp, sf = py.summary, fast.summary

@@ -237,6 +237,7 @@ def _loop6(mdl, q0, x_d, f_d, nrm, c0, k, R0T, L, gains, h, n_steps, substeps, d
     for i in range(n_steps + 1):
         held = digital and i % substeps != 0  # at a sample (or in continuous time) the law acts
         a1, w1, tau1, x, f, pen = _deriv(mdl, q, qd, w, tau, held, gains, x_d, f_d, nrm, c0, k, R0T, L, ws)
+        w_kept = w  # the integral at this state, before a sample's update (as the Python loop keeps it)
         if digital:
             w1 = np.zeros(6)  # the integral is held with the sample ...
             if not held:  # ... and updated at it, after the command (rectangle rule)
@@ -253,7 +254,7 @@ def _loop6(mdl, q0, x_d, f_d, nrm, c0, k, R0T, L, gains, h, n_steps, substeps, d
                 in_contact = False
         if i == 0 or i % record_every == 0 or i == n_steps:
             t_o[rec], q_o[rec], x_o[rec], f_o[rec] = i * h, q, x, f
-            qd_o[rec], w_o[rec] = qd, w
+            qd_o[rec], w_o[rec] = qd, w_kept
             rec += 1
         if i == n_steps:
             break
