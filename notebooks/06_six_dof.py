@@ -143,10 +143,14 @@ print(six_dof_text(result.coordinates, gains.kp))
 # on the undeformed table, 1 cm from x_d along it and 41 mrad off φ_d. For comparison, full
 # compensation (9)+(11) on the same arm, with m_d the largest eigenvalue of B at the start.
 # Both should reach the equilibrium (12)–(13) in 6-D: x∞ = (p∞, L·φ_d), f∞ = f_d along n.
+# Given the certificate's ρ, the run under law (16) also evaluates the Lyapunov function
+# V = ½ zᵀPz of (29)–(30) at m = 6 along the way: the theorem says it never increases.
 
 # %%
-paper = simulate_arm6(problem, gains, duration=3.0, engine="python")
+paper = simulate_arm6(problem, gains, duration=3.0, engine="python", rho=made.rho)
 full = simulate_arm6(problem, gains, duration=3.0, controller="full")
+print(f"V(t) along law (16)'s run: from {paper.V[0]:.4g} J to {paper.V[-1]:.3g} J, non-increasing: "
+      f"{paper.summary.metrics.v_nonincreasing} (ρ = {paper.rho:.4g} 1/s)")
 for r in (paper, full):
     s = r.summary
     print(f"{s.controller:5s}: distance to x∞ {s.distance_to_equilibrium:.3g} m, orientation error "
@@ -157,7 +161,7 @@ print(f"full compensation's normal loop: k_D (k_P + k_F k) = {gains.kd * (gains.
       f"against m_d k_I k = {m_d * gains.ki * k:.4g} (m_d = {m_d:.4g} kg, k = {k:g} N/m): "
       f"{'stable' if gains.kd * (gains.kp + gains.kf * k) > m_d * gains.ki * k else 'unstable'}")
 
-# figure: normal force, normal and tangential error, orientation error and penetration of both runs
+# figure: normal force, normal and tangential error, orientation error, V(t) of law (16) and penetration of both runs
 simulation_figure([trace_of6(paper), trace_of6(full)], title="UR5, six joints: law (16) and full compensation")
 
 # %% [markdown]
