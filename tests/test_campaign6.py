@@ -131,8 +131,7 @@ def test_bad_settings_are_refused_by_name(problem6, call, field) -> None:  # noq
 @pytest.mark.parametrize(("extra", "flag"), [
     (["--scenario", "unplanned"], "--scenario unplanned"),
     (["--controller", "full"], "--controller full"),
-    (["--plot", "c.png"], "--plot"),
-], ids=["scenario", "controller", "plot"])
+], ids=["scenario", "controller"])
 def test_cli_refuses_what_the_six_joint_campaign_does_not_run(extra, flag, tmp_path, monkeypatch) -> None:  # noqa: ANN001
     monkeypatch.chdir(tmp_path)
     t0 = time.perf_counter()
@@ -190,3 +189,32 @@ def test_cli_text_says_it_is_the_six_joint_arm(tuned_campaign) -> None:  # noqa:
     assert r.stdout.startswith("6-DOF: position and orientation, coordinates x = (p, L·φ)")
     assert "of the 6-DOF arm ur5 (six joints" in r.stdout
     assert "no payload" in r.stdout
+
+
+def test_the_campaign_figure_draws_the_six_joint_runs(problem6) -> None:  # noqa: ANN001
+    """``plot_campaign`` of a 6-DOF campaign: peak force against k, and the final orientation
+    error against the start's orientation offset, each point a run's own numbers."""
+    from lyapforce.presentation.plots import plot_campaign
+
+    res = _short(problem6)
+    fig = plot_campaign(res, force_desired=float(problem6.task.force))
+    a1, a2 = fig.axes
+    ok = [r for r in res.runs if r.success]
+    bad = [r for r in res.runs if not r.success]
+    pts1 = np.concatenate([ln.get_xydata() for ln in a1.get_lines()[:2]])
+    want1 = [(r.sample.stiffness, r.metrics.peak_force) for r in ok + bad]
+    np.testing.assert_allclose(pts1, want1, rtol=0, atol=0)
+    pts2 = np.concatenate([ln.get_xydata() for ln in a2.get_lines()[:2]])
+    want2 = [(1e3 * float(np.linalg.norm(r.sample.orientation_offset)), r.metrics.orientation_error) for r in ok + bad]
+    np.testing.assert_allclose(pts2, want2, rtol=1e-15, atol=0)
+    assert "orientation" in a2.get_xlabel() and "orientation" in a2.get_ylabel()
+    assert "6-joint arm" in fig._suptitle.get_text()
+
+
+@pytest.mark.slow  # reuses the bounds cached by tuned_campaign in this process
+def test_cli_plot_writes_the_six_joint_campaign_figure(tuned_campaign, tmp_path) -> None:  # noqa: ANN001
+    out = tmp_path / "c6.png"
+    r = runner.invoke(app, ["campaign", str(EXAMPLE), "--runs", "2", "--workers", "0", "--duration", "0.3",
+                            "--plot", str(out), "-q"])
+    assert r.exit_code == 0, r.output
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -197,9 +197,6 @@ def _campaign_six_dof(prob: Any, flags: Overrides, campaign: CampaignFlags, json
     if campaign.controller != Controller.PAPER:
         refused.append(f"--controller {campaign.controller}: a 6-DOF campaign runs the paper's law (16) only; "
                        f"drop it or give --controller {Controller.PAPER.value}")
-    if plot is not None:
-        refused.append("--plot: not offered for a 6-DOF campaign (the campaign figure is drawn for the "
-                       "3-coordinate model's runs); drop it, and plot the runs of --json instead")
     if refused:
         fail("; ".join(refused) + ".")
     from lyapforce.simulation.campaign import campaign_size, scheduler_address
@@ -214,6 +211,10 @@ def _campaign_six_dof(prob: Any, flags: Overrides, campaign: CampaignFlags, json
     res = run_campaign6(prob, choice.gains, runs=campaign.runs, rho=choice.rho, scheduler=campaign.scheduler,
                         workers=campaign.workers, seed=campaign.seed, duration=campaign.duration,
                         show_progress=show)
+    if plot is not None:
+        from lyapforce.presentation.plots import plot_campaign
+
+        plot_campaign(res, plot, force_desired=float(prob.task.force))
     if json_out:
         emit_json(campaign_document(choice, res))
         return

@@ -260,16 +260,18 @@ def _log_axis_ticks(axis: Any, lo: float, hi: float) -> None:
 
 
 def plot_campaign(result: Any, path: str | Path | None = None, *, force_desired: float | None = None) -> Figure:
-    """Outcomes of a campaign (:class:`lyapforce.simulation.campaign.CampaignResult`).
+    """Outcomes of a campaign (:class:`lyapforce.simulation.campaign.CampaignResult`, or of the
+    whole 6-joint arm, :class:`lyapforce.simulation.campaign6.Campaign6Result`).
 
     Left: peak normal contact force of each run against the run's stiffness (log k), successes
     and failures marked, with the desired force when given. Right: force settling time against
-    the plane tilt. (The final distance to x∞ is not shown: for a converged run it is integrator
-    noise, about 1e-14 m.)
+    the plane tilt; for the 6-joint arm, the final orientation error ‖φ − φ_d‖ against the
+    start's orientation offset (log scale). (The final distance to x∞ is not shown: for a
+    converged run it is integrator noise, about 1e-14 m.)
 
     Parameters
     ----------
-    result : CampaignResult
+    result : CampaignResult or Campaign6Result
         The campaign.
     path : str or Path, optional
         Also save the figure there (``.png`` or ``.svg``).
@@ -280,19 +282,24 @@ def plot_campaign(result: Any, path: str | Path | None = None, *, force_desired:
     -------
     Figure
     """
+    six = getattr(result, "dof", 3) == 6
     runs = [r for r in result.runs if r.metrics is not None]
     k = np.array([r.sample.stiffness for r in runs])
     peak = np.array([r.metrics.peak_force for r in runs])
     ok = np.array([r.success for r in runs], dtype=bool)
-    tilt = np.array([r.sample.tilt_deg for r in runs])
-    ts = np.array([np.nan if r.metrics.settling_time is None else r.metrics.settling_time for r in runs])
+    if six:  # the start's orientation offset (mrad) and the final orientation error (rad)
+        xs = np.array([1e3 * float(np.linalg.norm(r.sample.orientation_offset)) for r in runs])
+        ys = np.array([r.metrics.orientation_error for r in runs])
+    else:
+        xs = np.array([r.sample.tilt_deg for r in runs])
+        ys = np.array([np.nan if r.metrics.settling_time is None else r.metrics.settling_time for r in runs])
     fig = Figure(figsize=(9.0, 3.8), layout="constrained")
     a1, a2 = fig.subplots(1, 2)
     if runs:
         a1.plot(k[ok], peak[ok], "o", color="C2", label="success")
         a1.plot(k[~ok], peak[~ok], "x", color="C3", label="failure")
-        a2.plot(tilt[ok], ts[ok], "o", color="C2")
-        a2.plot(tilt[~ok], ts[~ok], "x", color="C3")
+        a2.plot(xs[ok], ys[ok], "o", color="C2")
+        a2.plot(xs[~ok], ys[~ok], "x", color="C3")
     if force_desired is not None:
         a1.axhline(force_desired, color="0.4", ls="--", lw=1.0, label="desired force $f_{dn}$")
     a1.set_xscale("log")
@@ -302,13 +309,21 @@ def plot_campaign(result: Any, path: str | Path | None = None, *, force_desired:
     a1.set_xlabel("stiffness k, N/m")
     a1.set_ylabel("peak contact force, N")
     a1.legend(loc="best", fontsize="small")
-    a2.set_xlabel("plane tilt, deg")
-    a2.set_ylabel("force settling time, s")
+    if six:
+        a2.set_xlabel("start orientation offset ‖φ(0) − φ$_d$‖, mrad")
+        a2.set_ylabel("final orientation error ‖φ − φ$_d$‖, rad")
+        if runs and np.all(ys > 0):
+            a2.set_yscale("log")
+    else:
+        a2.set_xlabel("plane tilt, deg")
+        a2.set_ylabel("force settling time, s")
     for ax in (a1, a2):
         ax.grid(True, lw=0.4, alpha=0.6)
     sm = result.summary
-    fig.suptitle(f"campaign of {sm.runs} runs ({result.scenario}, {result.controller}): "
-                 f"success rate {100 * sm.success_rate:.1f}%", fontsize="medium")
+    what = ("the whole 6-joint arm, contact, paper law (16)" if six
+            else f"{result.scenario}, {result.controller}")
+    fig.suptitle(f"campaign of {sm.runs} runs ({what}): success rate {100 * sm.success_rate:.1f}%",
+                 fontsize="medium")
     return _finish(fig, path)
 
 
