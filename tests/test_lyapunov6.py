@@ -97,3 +97,21 @@ def test_the_m6_derivation_proves_what_V_of_the_whole_arm_uses() -> None:
     proofs = {p.name: p for p in derive_general(6).proofs}
     assert proofs["22_position"].holds and proofs["12_orientation"].holds
     assert sp.sympify(proofs["22_position"].residual) == 0
+
+
+def test_deriving_in_place_runs_the_m6_derivation_only_for_an_m6_form(rng: np.random.Generator) -> None:
+    """Without valid shipped results the forms are derived in the process; the m = 6
+    derivation then runs only when an m = 6 form is first evaluated, and its P6 equals the
+    shipped one (rtol 1e-12)."""
+    from lyapforce.derivation import codegen, general
+    from lyapforce.derivation.results import numeric_forms
+
+    codegen.derived_forms.cache_clear()
+    general.derive_general.cache_clear()
+    forms = codegen.derived_forms()
+    assert "P6" in forms.forms and general.derive_general.cache_info().currsize == 0
+    kw = dict(kp=GAINS.kp, kd=GAINS.kd, kf=GAINS.kf, ki=GAINS.ki, rho=RHO, k=K, B6=_spd(rng, 6), n=_unit(rng))
+    got = forms["P6"](**kw)
+    assert general.derive_general.cache_info().currsize == 1
+    assert forms["P6"].args == numeric_forms()["P6"].args and forms["P6"].shape == (13, 13)
+    np.testing.assert_allclose(got, numeric_forms()["P6"](**kw), rtol=1e-12, atol=1e-12)

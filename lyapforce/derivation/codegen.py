@@ -45,7 +45,7 @@ from lyapforce.derivation.symbolic import (
 from lyapforce.runtime.io import atomic_write
 
 __all__ = [
-    "AFFINE_GAINS", "COMPONENT_LAWS", "LAW_TABLE", "affine_parts", "law_component", "form_table", "derived_forms", "law_sources", "laws_hash",
+    "AFFINE_GAINS", "COMPONENT_LAWS", "LAW_TABLE", "SIX_DOF_FORMS", "affine_parts", "law_component", "form_table", "derived_forms", "law_sources", "laws_hash",
     "derived_laws", "report_of", "module_source", "write_module", "main",
 ]
 
@@ -144,7 +144,7 @@ def affine_parts(d: Derivation) -> dict[str, sp.Matrix]:
     return out
 
 
-def form_table(d: Derivation) -> list[tuple[str, str, Any, str]]:
+def form_table(d: Derivation, *, whole_arm: bool = True) -> list[tuple[str, str, Any, str]]:
     """Every numeric form of the derivation: ``(key, name, expression, kind)``.
 
     The keys are those documented in :class:`lyapforce.derivation.forms.NumericForms`.
@@ -153,6 +153,9 @@ def form_table(d: Derivation) -> list[tuple[str, str, Any, str]]:
     ----------
     d : Derivation
         The derivation (:func:`lyapforce.derivation.symbolic.derive`).
+    whole_arm : bool
+        Include the m = 6 forms of :data:`SIX_DOF_FORMS` (their derivation,
+        :func:`lyapforce.derivation.general.derive_general`, runs here).
 
     Returns
     -------
@@ -181,20 +184,59 @@ def form_table(d: Derivation) -> list[tuple[str, str, Any, str]]:
     for name, stacked in affine_parts(d).items():
         out.append((f"affine {name}", f"affine parts of {name} in (k_P, k_D, k_F, k_I)", stacked, "matrix"))
     out += _channel_forms(d)
-    out += _six_dof_forms()
+    if whole_arm:
+        out += [(key, name, _six_dof_expr(key), kind) for key, name, kind in SIX_DOF_FORMS]
     return out
 
 
-def _six_dof_forms() -> list[tuple[str, str, Any, str]]:
-    """P of (30) at m = 6 (:func:`lyapforce.derivation.general.derive_general`), for V(t) of the
-    whole arm; the other m = 6 objects V(t) needs are proven equal to the m = 3 forms there
-    (``s_n`` in the position components, ``x_inf``'s orientation at φ_d)."""
+#: The forms of the whole arm (m = 6), ``(key, name, kind)``: P of (30) at m = 6, for V(t); the
+#: other m = 6 objects V(t) needs are proven equal to the m = 3 forms by
+#: :func:`lyapforce.derivation.general.derive_general` (``s_n`` in the position components,
+#: ``x_inf``'s orientation at φ_d).
+SIX_DOF_FORMS: tuple[tuple[str, str, str], ...] = (("P6", "P, eq. (30), m = 6", "matrix"),)
+
+
+def _six_dof_expr(key: str) -> Any:
+    """The expression of the m = 6 form ``key`` (runs :func:`derive_general` at m = 6, cached)."""
     from lyapforce.derivation.general import derive_general
 
     g = derive_general(6)
     if not all(p.holds for p in g.proofs):
         raise DerivationError("the m = 6 derivation has an identity that does not hold.")
-    return [("P6", "P, eq. (30), m = 6", g.objects["P"], "matrix")]
+    return {"P6": g.objects["P"]}[key]
+
+
+class _DeferredForm(NumericForm):
+    """A form whose expression is derived on its first use: a process deriving in place (no
+    valid shipped results) does not run the m = 6 derivation unless it evaluates an m = 6 form."""
+
+    def __init__(self, key: str, name: str, kind: str) -> None:  # noqa: D107 - the base's attributes, later
+        self.name, self.kind, self._key = name, kind, key
+        self._parts_v: tuple[Any, ...] | None = None
+        self._compiled = None
+
+    def _parts(self) -> tuple[Any, ...]:
+        if self._parts_v is None:
+            syms, entries, where, shape = _layout(self.name, _six_dof_expr(self._key))
+            build = functools.partial(sp.lambdify, syms, entries, modules="numpy", cse=_cse(self._key))
+            self._parts_v = (tuple((a, tuple(i)) for a, i in where), tuple(shape), build)
+        return self._parts_v
+
+    @property
+    def _where(self) -> Any:  # type: ignore[override]
+        return self._parts()[0]
+
+    @property
+    def args(self) -> tuple[str, ...]:  # type: ignore[override]
+        return tuple(sorted({w[0] for w in self._where}))
+
+    @property
+    def shape(self) -> tuple[int, ...]:  # type: ignore[override]
+        return self._parts()[1]
+
+    @property
+    def _build(self) -> Any:  # type: ignore[override]
+        return self._parts()[2]
 
 
 def _channel_forms(d: Derivation) -> list[tuple[str, str, Any, str]]:
@@ -245,10 +287,12 @@ def derived_forms() -> NumericForms:
         Cached; ``source == "derived"``.
     """
     forms: dict[str, NumericForm] = {}
-    for key, name, expr, kind in form_table(derive()):
+    for key, name, expr, kind in form_table(derive(), whole_arm=False):
         syms, entries, where, shape = _layout(name, expr)
         build = functools.partial(sp.lambdify, syms, entries, modules="numpy", cse=_cse(key))
         forms[key] = NumericForm(name, kind, where, shape, build)
+    for key, name, kind in SIX_DOF_FORMS:
+        forms[key] = _DeferredForm(key, name, kind)
     return NumericForms(forms, source="derived")
 
 
