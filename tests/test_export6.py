@@ -108,6 +108,15 @@ def _c_coords(lib, R, p, twist):
     return np.array(x), np.array(xd)
 
 
+
+def _rk4(accel, q, qd, tau, h):  # noqa: ANN001, ANN202 - one RK4 step of q̈ = accel(q, q̇, τ), τ held
+    a1 = accel(q, qd, tau)
+    a2 = accel(q + 0.5 * h * qd, qd + 0.5 * h * a1, tau)
+    a3 = accel(q + 0.5 * h * (qd + 0.5 * h * a1), qd + 0.5 * h * a2, tau)
+    a4 = accel(q + h * (qd + 0.5 * h * a2), qd + h * a3, tau)
+    v2, v3, v4 = qd + 0.5 * h * a1, qd + 0.5 * h * a2, qd + h * a3
+    return q + h / 6 * (qd + 2 * v2 + 2 * v3 + v4), qd + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+
 def test_the_export_is_six_dimensional(ctrl6, run6):
     box = run6.problem.pose_box()
     assert ctrl6.m == 6 and len(ctrl6.normal) == 6 and ctrl6.normal[3:] == (0.0, 0.0, 0.0)
@@ -275,13 +284,7 @@ def test_the_exported_controller_closes_the_loop_of_the_six_joint_arm(lib, run6,
         u = (ctypes.c_double * 6)()
         lib.w_step(state, _arr(x), _arr(xdot), _arr(contact(x)), _arr(np.zeros(6)), u)
         tau = arm.jacobian_x(q).T @ np.array(u) + arm.gravity(q)
-        h = T
-        a1 = accel(q, qd, tau)
-        a2 = accel(q + 0.5 * h * qd, qd + 0.5 * h * a1, tau)
-        a3 = accel(q + 0.5 * h * (qd + 0.5 * h * a1), qd + 0.5 * h * a2, tau)
-        a4 = accel(q + h * (qd + 0.5 * h * a2), qd + h * a3, tau)
-        v2, v3, v4 = qd + 0.5 * h * a1, qd + 0.5 * h * a2, qd + h * a3
-        q, qd = q + h / 6 * (qd + 2 * v2 + 2 * v3 + v4), qd + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+        q, qd = _rk4(accel, q, qd, tau, T)
         qs.append(q.copy())
     qs = np.array(qs)
     assert qs.shape == ref.q.shape
@@ -367,13 +370,7 @@ def test_the_exported_python_controller_replays_the_six_joint_digital_loop(run6,
         q_at = q_map if late and j > 0 else q
         tau = arm.jacobian_x(q_at).T @ np.array(u) + arm.gravity(q_at)
         q_map = q
-        h = T
-        a1 = accel(q, qd, tau)
-        a2 = accel(q + 0.5 * h * qd, qd + 0.5 * h * a1, tau)
-        a3 = accel(q + 0.5 * h * (qd + 0.5 * h * a1), qd + 0.5 * h * a2, tau)
-        a4 = accel(q + h * (qd + 0.5 * h * a2), qd + h * a3, tau)
-        v2, v3, v4 = qd + 0.5 * h * a1, qd + 0.5 * h * a2, qd + h * a3
-        q, qd = q + h / 6 * (qd + 2 * v2 + 2 * v3 + v4), qd + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+        q, qd = _rk4(accel, q, qd, tau, T)
         qs.append(q.copy())
     qs = np.array(qs)
     assert qs.shape == ref.q.shape
