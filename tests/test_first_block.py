@@ -108,3 +108,20 @@ def test_quick_runs_cover_the_set_point_ramp(default_job):
     assert default_job.campaign_peak_force > default_job.problem.task.force
     line = next(ln for ln in first_block_text(default_job) if "peak force" in ln)
     assert " 0 N in the campaign" not in line
+
+
+def test_an_empty_guaranteed_region_is_said_in_the_headline_and_the_first_line(default_job):
+    """Both sides: the default's region is not empty and nothing is said; with an empty one (as
+    on the 6-DOF example, where the integral state alone is above the largest level set) the
+    first line and the headline say that no initial condition is guaranteed."""
+    roa = default_job.beyond.attraction
+    assert roa is not None and not roa.empty
+    lines = first_block_text(default_job)
+    assert "no initial condition is guaranteed" not in " ".join(lines)
+    none = replace(roa, rest_value=roa.level)  # V at rest reaches c*: the region is empty
+    assert none.empty
+    empty = replace(default_job, beyond=replace(default_job.beyond, attraction=none))
+    lines = first_block_text(empty)
+    assert lines[0] == ("verdict: CERTIFIED in contact, but no initial condition is guaranteed (the region "
+                        "from V (29) is empty; the first line says why)")
+    assert lines[1].endswith("is empty: no start is guaranteed") and "stable in contact" in lines[1]

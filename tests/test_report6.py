@@ -71,6 +71,12 @@ def test_first_block_names_the_model_and_its_rotational_stiffness(six_report) ->
     assert "L = 0.1 m" in model and "R₀ = rotation vector (3.14159, 0, 0) rad" in model
     m = re.search(r"k_P·L² = ([0-9.e+]+) N·m/rad", model)
     assert m is not None and float(m.group(1)) == pytest.approx(kp * 0.1 ** 2, rel=1e-5)
+    # the example's guaranteed region is empty (its integral state alone is above the largest
+    # level set in the 1 cm ball): the headline and the first line say no start is guaranteed
+    roa = job.beyond.attraction
+    assert roa is not None and roa.empty
+    assert "no initial condition is guaranteed" in head[0]
+    assert "no start is guaranteed" in next(s for s in head if "stable in contact" in s)
 
 
 @pytest.mark.slow

@@ -571,9 +571,13 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
     lam_min = getattr(pb, "lambda_min", None)
     lam = (f"λ in [{f(lam_min)}, {f(pb.lambda_max)}] kg" if lam_min is not None
            else f"λ_M = {f(pb.lambda_max)} kg")
+    roa = None if job.beyond is None else job.beyond.attraction
+    no_start = job.certified and roa is not None and roa.empty  # proved, yet no start is guaranteed
     add("stable in contact", job.certified,
         ("proved" if job.certified else "NOT proved")
-        + f" for {lam}, Φ = {f(pb.phi)} kg ({job.bounds.kind}), k in [{f(k_lo)}, {f(k_hi)}] N/m")
+        + f" for {lam}, Φ = {f(pb.phi)} kg ({job.bounds.kind}), k in [{f(k_lo)}, {f(k_hi)}] N/m"
+        + ("; but the guaranteed region of initial conditions (from V (29), ‖e‖ ≤ e_max = "
+           f"{f(roa.e_max, unit='m')}) is empty: no start is guaranteed" if no_start else ""))
 
     env = job.envelope
     b = job.beyond
@@ -646,11 +650,14 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
             + (f" ({atleast}{f(tm / T, 3)} × T)" if tm > 0 else ""))
 
     failed = [ln for ln in lines if ln["ok"] is False]
+    empty = "; and no initial condition is guaranteed (the region from V (29) is empty)" if no_start else ""
     if job.certified and not failed:
-        headline = "CERTIFIED: every answer below passes (each says what it rests on)"
+        headline = ("CERTIFIED: every answer below passes (each says what it rests on)" if not no_start else
+                    "CERTIFIED in contact, but no initial condition is guaranteed (the region from V (29) is "
+                    "empty; the first line says why)")
     elif job.certified:
         headline = (f"CERTIFIED in contact, but {len(failed)} of {len(lines)} answers fail "
-                    f"({', '.join(ln['question'] for ln in failed)})")
+                    f"({', '.join(ln['question'] for ln in failed)}){empty}")
     else:
         headline = "NOT CERTIFIED"
     met = job.certified and not any(ln["required"] for ln in failed)
