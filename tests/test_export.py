@@ -590,8 +590,68 @@ def test_scope_names_the_digital_loop_and_its_scan(base):
     assert "zeta 0.707" in c_header(controller_export(base))  # ASCII in the C header
     delayed = controller_export(_variant_design(base, {}, dict(integral="in_contact", computation_delay=1)))
     line, = (t for t in header_lines(delayed) if t.startswith("Computation delay"))
-    assert "applies its own u" in line and "u = 0" not in line
+    assert "returns its own" in line and "u = 0" not in line and "within the same sample" in line
     bad = design(base.problem, {"kp": 400.0, "kd": 10.0, "kf": 1.0, "ki": 5.0}, bounds=base.bounds,
                  show_progress=False)
     text = " ".join(header_lines(controller_export(bad, forced=True)))
     assert "UNSTABLE: already unstable at the range's k_min = 5000 N/m" in text and "k = 0 N/m" not in text
+
+
+def test_a_delay_in_the_interface_is_not_added_again(base, tmp_path):
+    """``--delay-in-interface``: the loop analysed keeps its one-sample computation delay (the
+    certificate's scan, the files' words), but the exported step returns each u at once, so that
+    a robot interface that applies a returned u one cycle later closes the loop analysed.
+    Replayed: the step with the flag, its u applied one sample later by the caller, gives the
+    u sequence the simulator's delayed loop applies (1e-12 relative); without the flag the step
+    is the delayed one itself. A problem without a delay refuses the flag, naming it."""
+    from lyapforce.errors import SpecError
+    from lyapforce.export.controller import header_lines
+    from lyapforce.export.parameters import json_text, parse_parameter_document
+
+    variant = _variant_design(base, {}, dict(integral="in_contact", computation_delay=1))
+    own = controller_export(variant)
+    hw = controller_export(variant, delay_in_interface=True)
+    assert (own.software_delay, hw.software_delay, hw.computation_delay) == (1, 0, 1)
+    assert hw.verdict == own.verdict and hw.scope == own.scope  # the same loop is analysed
+    line, = (t for t in header_lines(hw) if t.startswith("Computation delay"))
+    assert "by the robot's interface" in line and "do not delay it again" in line
+    assert "#define LF_COMPUTATION_DELAY 0" in c_header(hw) and "#define LF_COMPUTATION_DELAY 1" in c_header(own)
+    m_own, m_hw = _py_module(python_module(own), "own"), _py_module(python_module(hw), "hw")
+    p_own, p_hw = m_own["certified_params"](), m_hw["certified_params"]()
+    s_own, s_hw = m_own["State"](), m_hw["State"]()
+    rng = np.random.default_rng(3)
+    late = None
+    for _ in range(40):
+        x, xdot = rng.normal([0.4, 0.0, 0.15], 0.05).tolist(), rng.normal(0, 0.3, 3).tolist()
+        f, g = rng.normal([0, 0, -10], 5.0, 3).tolist(), rng.normal(0, 20, 3).tolist()
+        u_own = np.array(m_own["step"](p_own, s_own, x, xdot, f, g))
+        u_now = np.array(m_hw["step"](p_hw, s_hw, x, xdot, f, g))
+        applied = u_now if late is None else late  # the interface applies the previous u
+        assert _rel(u_own, applied) <= RTOL
+        late = u_now
+    doc = parse_parameter_document(json.loads(json_text(hw))).document
+    assert doc["parameters"]["delay_in_interface"]["value"] is True
+    old = json.loads(json_text(own))
+    del old["parameters"]["delay_in_interface"]  # a file exported before the key existed still loads
+    assert parse_parameter_document(old).gains == own_gains(own)
+    with pytest.raises(SpecError, match="--delay-in-interface"):
+        controller_export(base, delay_in_interface=True)
+
+
+def own_gains(ctrl):
+    from lyapforce.spec import Gains
+
+    return Gains(kp=ctrl.kp, kd=ctrl.kd, kf=ctrl.kf, ki=ctrl.ki)
+
+
+def test_cli_delay_in_interface_on_a_loop_without_a_delay_is_refused(tmp_path):
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    sensor = Path(__file__).resolve().parents[1] / "examples" / "ur5_sensor.toml"
+    r = CliRunner().invoke(app, ["export", str(sensor), "--format", "c", "--out", str(tmp_path / "o"),
+                                 "--delay-in-interface", "-q"])
+    assert r.exit_code == 2, r.output
+    assert r.output.strip().splitlines()[-1].startswith("error: --delay-in-interface: the problem's loop has no "
+                                                        "computation delay")

@@ -75,6 +75,11 @@ def export_command(
     force: Annotated[bool, typer.Option("--force", help="Export gains that are not certified; every file then "
                                                         "says so.")] = False,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Write into a folder that already holds files.")] = False,
+    delay_in_interface: Annotated[bool, typer.Option(
+        "--delay-in-interface",
+        help="The problem's computation delay ([controller] computation_delay = 1) is your robot interface's "
+             "(it applies a returned command one cycle later): the exported step returns u at once instead of "
+             "delaying it again.")] = False,
     quiet: QuietFlag = False,
 ) -> None:
     """Export the certified controller (C header, Python module) or its parameters (JSON, YAML, vendor files).
@@ -115,7 +120,7 @@ def export_command(
     given = flags.gains()
     with stage("export: bounds and design of the gains", quiet):
         run = design(prob, given or None, show_progress=False if quiet else None)
-    ctrl = controller_export(run, forced=force, digital=exp.digital)
+    ctrl = controller_export(run, forced=force, digital=exp.digital, delay_in_interface=delay_in_interface)
     if not ctrl.certified and not force:
         fail(f"not exported: the gains are not certified ({ctrl.verdict}). Run `lyapforce check` for why, "
              "`lyapforce tune` for certified gains, or give --force to export them marked as not "

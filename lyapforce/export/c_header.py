@@ -174,7 +174,7 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
             raise ValueError(f"{name} has {len(getattr(ctrl, name))} entries, not LF_M = {m}")
     s = ctrl.sensor
     ns = s.states
-    delay = int(ctrl.computation_delay)
+    delay = int(ctrl.software_delay)  # what lf_step holds back itself (0 when the interface delays)
     if delay not in (0, 1):
         raise ValueError("computation_delay must be 0 or 1 sample")
     L: list[str] = []

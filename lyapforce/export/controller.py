@@ -141,7 +141,12 @@ class ControllerExport:
         Speed of the set-point ramp, m/s; 0: no ramp (x_d steps to x_target).
     sensor : SensorChain
     computation_delay : int
-        Samples between measuring and applying u (0 today).
+        Samples between measuring and applying u in the loop analysed and simulated
+        (``[controller] computation_delay``: 0 or 1).
+    delay_in_interface : bool
+        The loop's computation delay is the robot interface's (it applies a returned u one
+        cycle later): the exported step returns its u at once (:attr:`software_delay` 0). Else
+        the step reproduces the delay itself, returning at sample j the u of sample j − 1.
     certified : bool
         Whether the gains are certified for this problem (the theorem's re-check and, at T,
         the sampled-data loop); :attr:`forced` when exported without.
@@ -197,6 +202,13 @@ class ControllerExport:
     stiffness_range: tuple[float | None, float | None] = (None, None)
     notes: tuple[str, ...] = field(default=())
     coordinates: dict[str, Any] | None = None
+    delay_in_interface: bool = False
+
+    @property
+    def software_delay(self) -> int:
+        """Samples the exported step itself holds u back: the computation delay, unless the
+        interface applies it (:attr:`delay_in_interface`)."""
+        return 0 if self.delay_in_interface else int(self.computation_delay)
 
     @property
     def gains(self) -> dict[str, float]:
@@ -353,7 +365,7 @@ def _sampled_scope(design: Any) -> str:
 
 
 def controller_export(design: Any, *, forced: bool = False, m: int | None = None,
-                      digital: bool = True) -> ControllerExport:
+                      digital: bool = True, delay_in_interface: bool = False) -> ControllerExport:
     """The controller of a design, as every exporter writes it.
 
     Parameters
@@ -368,6 +380,10 @@ def controller_export(design: Any, *, forced: bool = False, m: int | None = None
     digital : bool
         The export is a digital controller (C, Python): the problem must give T > 0. Parameter
         files accept T = 0 (a continuous-time design).
+    delay_in_interface : bool
+        The problem's computation delay is applied by the robot's interface, not by the
+        exported step (:attr:`ControllerExport.delay_in_interface`); needs a problem with
+        ``[controller] computation_delay = 1``.
 
     Returns
     -------
@@ -394,6 +410,13 @@ def controller_export(design: Any, *, forced: bool = False, m: int | None = None
             "(simulation.sample_period in the problem file, e.g. 0.001 for 1 kHz).",
         )
     env, task, cspec = problem.environment, problem.task, problem.controller
+    if delay_in_interface and not getattr(cspec, "computation_delay", 0):
+        raise SpecError(
+            "--delay-in-interface",
+            "the problem's loop has no computation delay ([controller] computation_delay = 0), so there "
+            "is none for the interface to apply; set computation_delay = 1 when the robot applies a "
+            "returned command one cycle later, or drop the flag.",
+        )
     n = tuple(float(v) for v in env.n)
     x_target = tuple(float(v) for v in task.position)
     coordinates = None
@@ -428,6 +451,7 @@ def controller_export(design: Any, *, forced: bool = False, m: int | None = None
         problem=problem_document(problem), problem_name=problem.name,
         problem_sha256=problem_hash(problem), version=__version__, gain_source=str(design.source),
         stiffness_range=(env.stiffness_min, env.stiffness_max), coordinates=coordinates,
+        delay_in_interface=bool(delay_in_interface),
     )
 
 
@@ -519,8 +543,14 @@ def header_lines(ctrl: ControllerExport) -> list[str]:
                      f"after a delay of {s.delay_samples} sample(s).")
     else:
         lines.append(f"Force sensor: no filter, delay {s.delay_samples} sample(s).")
-    if ctrl.computation_delay:
+    if ctrl.computation_delay and ctrl.delay_in_interface:
         lines.append(f"Computation delay: the u computed at sample j is applied at sample j + "
-                     f"{ctrl.computation_delay} (the first sample after a reset applies its own u).")
+                     f"{ctrl.computation_delay} by the robot's interface, as analysed; this step returns "
+                     f"its u at once: do not delay it again.")
+    elif ctrl.computation_delay:
+        lines.append(f"Computation delay: the u computed at sample j is applied at sample j + "
+                     f"{ctrl.computation_delay}: this step returns the u of the previous sample (the first "
+                     f"sample after a reset returns its own); use it on an interface that applies the "
+                     f"returned u within the same sample.")
     lines += ["", "What the certificate covers (and does not):", *(f"- {t}" for t in ctrl.scope)]
     return lines

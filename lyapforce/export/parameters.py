@@ -44,7 +44,7 @@ SCHEMA_PATH = Path(__file__).resolve().parents[1] / "data" / "controller-paramet
 MAX_FILE_BYTES = 1_000_000
 
 #: Each exported parameter: name -> (unit, kind, description). Kinds: "number", "vector",
-#: "integer", "text", "number-or-null".
+#: "integer", "text", "number-or-null", "boolean".
 PARAMETERS: dict[str, tuple[str, str, str]] = {
     "kp": ("N/m", "number", "position gain k_P of (16)"),
     "kd": ("N s/m", "number", "damping gain k_D of (16)"),
@@ -64,8 +64,15 @@ PARAMETERS: dict[str, tuple[str, str, str]] = {
     "sensor_filter_order": ("1", "integer", "order of the force filter, 1 or 2"),
     "sensor_damping": ("1", "number", "damping ratio of the second-order force filter"),
     "sensor_delay_samples": ("samples", "integer", "transport delay of the force signal"),
-    "computation_delay": ("samples", "integer", "samples between measuring and applying u"),
+    "computation_delay": ("samples", "integer", "samples between measuring and applying u (the loop analysed)"),
+    "delay_in_interface": ("", "boolean", "true: the robot's interface applies the computation delay; the "
+                           "controller's step returns u at once"),
 }
+
+
+#: Parameters added to layout 1 after its first release, with the value a file without them
+#: means (``delay_in_interface``: the exported step applied the computation delay itself).
+_ADDED_LATER: dict[str, Any] = {"delay_in_interface": False}
 
 
 def _values(ctrl: ControllerExport) -> dict[str, Any]:
@@ -78,6 +85,7 @@ def _values(ctrl: ControllerExport) -> dict[str, Any]:
         "sensor_filter": s.filter.value, "sensor_cutoff_hz": s.cutoff_hz, "sensor_filter_order": s.filter_order,
         "sensor_damping": s.damping, "sensor_delay_samples": s.delay_samples,
         "computation_delay": ctrl.computation_delay,
+        "delay_in_interface": ctrl.delay_in_interface,
     }
 
 
@@ -170,6 +178,7 @@ _KIND_SCHEMA = {
     "integer": {"type": "integer", "minimum": 0},
     "text": {"type": "string"},
     "number-or-null": {"type": ["number", "null"]},
+    "boolean": {"type": "boolean"},
 }
 
 
@@ -218,7 +227,7 @@ def parameter_schema() -> dict[str, Any]:
                        "required": ["lambda_min", "lambda_max", "phi", "kind"], "additionalProperties": False},
             "scope": {"type": "array", "items": text},
             "m": {"type": "integer", "minimum": 1},
-            "parameters": {"type": "object", "properties": params, "required": list(PARAMETERS),
+            "parameters": {"type": "object", "properties": params, "required": [k for k in PARAMETERS if k not in _ADDED_LATER],
                            "additionalProperties": False},
             "problem": {"type": "object", "description": "the problem file as data (lyapforce/data/problem.schema.json)"},
             "coordinates": {
@@ -321,6 +330,9 @@ def parse_parameter_document(doc: Any, where: str = "parameter file") -> Exporte
     params = _need(doc, "parameters", (dict,), "")
     values: dict[str, Any] = {}
     for name, (_, kind, _) in PARAMETERS.items():
+        if name in _ADDED_LATER and name not in params:  # a file exported before the key existed
+            values[name] = _ADDED_LATER[name]
+            continue
         entry = _need(params, name, (dict,), "parameters.")
         v = entry.get("value") if isinstance(entry, dict) else None
         field_name = f"parameters.{name}.value"
@@ -337,6 +349,9 @@ def parse_parameter_document(doc: Any, where: str = "parameter file") -> Exporte
         elif kind == "integer":
             if isinstance(v, bool) or not isinstance(v, int):
                 raise SpecError(field_name, "expected a whole number.")
+        elif kind == "boolean":
+            if not isinstance(v, bool):
+                raise SpecError(field_name, "expected true or false.")
         elif not isinstance(v, str):
             raise SpecError(field_name, "expected text.")
         values[name] = v

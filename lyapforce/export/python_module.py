@@ -154,7 +154,7 @@ def python_module(ctrl: ControllerExport) -> str:
             f"Law text sha256 {LAW_HASH} (printed from the derivation by sympy's Python printer)."]
     doc = "\n".join(head).replace("\\", "\\\\").replace('"""', "'''")
     body = _BODY.format(
-        m=ctrl.m, ns=s.states, delay=int(ctrl.computation_delay), certified=bool(ctrl.certified),
+        m=ctrl.m, ns=s.states, delay=int(ctrl.software_delay), certified=bool(ctrl.certified),
         codes=", ".join(str(INTEGRAL_CODES[k]) for k in ("always", "in_contact", "clamped")),
         kp=ctrl.kp, kd=ctrl.kd, kf=ctrl.kf, ki=ctrl.ki, T=ctrl.sample_period,
         f_d=list(ctrl.f_d), n=list(ctrl.normal), x_target=list(ctrl.x_target),
