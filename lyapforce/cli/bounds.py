@@ -35,7 +35,7 @@ from typing import Annotated, Any
 
 import typer
 
-from lyapforce.catalogue import builtin_names
+from lyapforce.catalogue import ARM6_BRANCHES, builtin_names
 from lyapforce.cli._common import emit_json, fail, flag_group, guarded, with_flag_groups
 from lyapforce.errors import ProofBudgetError, SingularWorkspaceError, SpecError
 from lyapforce.export.design_json import proven_bounds_document
@@ -83,7 +83,9 @@ BRANCH_HELP = (
     "without lateral shoulder offset (panda) has front_up ... back_down, the point model single. "
     "Another --urdf arm (a SCARA, ...) has branches named by the signs of the joints that "
     "separate its IK solutions (e.g. q2+, q2-; revolute angles in [-pi, pi]), found at a few "
-    "regular poses; worst bounds each one reached at the box centre, and the output names them."
+    "regular poses; worst bounds each one reached at the box centre, and the output names them. "
+    f"With --dof 6 the wrist adds noflip/flip (the sign of (a4 x a5) . a6 of the last three axes): "
+    f"{', '.join(ARM6_BRANCHES)} (a Panda made non-redundant: single)."
 )
 
 
