@@ -171,3 +171,25 @@ def test_v_panel_of_a_digital_run_says_it_is_for_reference_only():
     titles = [ax.get_title() for ax in simulation_figure([continuous]).axes]
     assert any(s.startswith("Lyapunov function (29)-(30)") for s in titles)
     assert not any("for reference" in s for s in titles)
+
+
+def test_v_panel_says_when_round_off_is_not_drawn():
+    """Both sides: V decaying to round-off (below 1e-12 of its peak) ends early on the log axis
+    and the title says why; a V that stays above it says nothing of the kind."""
+    import dataclasses
+
+    import numpy as np
+
+    from lyapforce.presentation.plots import V_FLOOR_RTOL, simulation_figure
+    from lyapforce.simulation.traces import Trace
+
+    t = np.linspace(0.0, 5.0, 200)
+    base = Trace(t=t, force=10 + 0 * t, force_desired=10.0, normal_error=0 * t, tangential_error=0 * t,
+                 lyapunov=np.exp(-t), in_contact=np.ones_like(t, dtype=bool), penetration=1e-3 + 0 * t,
+                 rho=4.0, sample_period=0.0)
+    title = next(ax.get_title() for ax in simulation_figure([base]).axes if "Lyapunov" in ax.get_title())
+    assert "not drawn" not in title
+    tiny = dataclasses.replace(base, lyapunov=np.exp(-12 * t))  # reaches 1e-26 of its peak
+    assert np.exp(-60.0) < V_FLOOR_RTOL
+    title = next(ax.get_title() for ax in simulation_figure([tiny]).axes if "Lyapunov" in ax.get_title())
+    assert "below 1e-12 of its peak (round-off) not drawn" in title

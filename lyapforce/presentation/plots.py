@@ -82,6 +82,8 @@ def _finish(fig: Figure, path: str | Path | None) -> Figure:
 NORMAL_ERROR_LABEL = "normal error\n$n^T(x - x_\\infty)$ (mm)"
 
 _CONTROLLER_LABEL = {"paper": "paper law (16)", "full": "full compensation (9)+(11)"}
+#: V(t) is drawn on a log axis down to this fraction of its peak; below it is round-off.
+V_FLOOR_RTOL = 1e-12
 _COLORS = {"paper": "#1f5fa8", "full": "#d1731a"}
 
 
@@ -119,7 +121,7 @@ def simulation_figure(traces: Sequence[Trace], *, title: str = "") -> Figure:
         axes = fig.subplots(5, 1, sharex=True, height_ratios=[3, 3, 3, 3, 2])
         ax_f, ax_n, ax_t, ax_v, ax_c = axes
     fd = None
-    has_v = False
+    has_v = clipped = False
     for i, tr in enumerate(traces):
         color = _COLORS.get(tr.controller, f"C{i}")
         label = _CONTROLLER_LABEL.get(tr.controller, tr.controller)
@@ -134,7 +136,8 @@ def simulation_figure(traces: Sequence[Trace], *, title: str = "") -> Figure:
             v = np.asarray(tr.lyapunov, dtype=float)
             if np.any(np.isfinite(v) & (v > 0)):
                 has_v = True
-                floor = 1e-12 * np.nanmax(v)
+                floor = V_FLOOR_RTOL * np.nanmax(v)
+                clipped = clipped or bool(np.any(np.isfinite(v) & (v <= floor)))
                 ax_v.semilogy(tr.t, np.where(v > floor, v, np.nan), color=color, lw=1.3)
         if tr.penetration is not None:
             ax_c.plot(tr.t, 1e3 * np.asarray(tr.penetration), color=color, lw=1.2)
@@ -171,7 +174,8 @@ def simulation_figure(traces: Sequence[Trace], *, title: str = "") -> Figure:
         periods = {tr.sample_period for tr in traces if tr.lyapunov is not None}
         digital = max(periods, default=0.0)
         ax_v.set_title(f"Lyapunov function (29)-(30){', m = 6' if orientation else ''}, ρ = {rhos.pop():.3g} 1/s"
-                       + ("" if digital == 0 else f"; for reference only (digital loop, T = {digital * 1e3:.3g} ms)"),
+                       + ("" if digital == 0 else f"; for reference only (digital loop, T = {digital * 1e3:.3g} ms)")
+                       + (f"; below {V_FLOOR_RTOL:.0e} of its peak (round-off) not drawn" if clipped else ""),
                        fontsize="small")
     if any(tr.penetration is not None for tr in traces):
         ax_c.axhline(0.0, color="0.5", lw=0.8)
