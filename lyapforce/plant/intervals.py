@@ -1223,7 +1223,9 @@ def _orth_defect(V: arb_mat) -> arb:
     eta = arb(0)
     for i in range(E.nrows()):
         for j in range(E.ncols()):
-            e = E[i, j] - (1 if i == j else 0)
+            # |e| rounded up first: the square of a ball straddling 0 straddles 0 too, and its
+            # square root is then not finite (η = inf, which made the bound give up)
+            e = (E[i, j] - (1 if i == j else 0)).abs_upper()
             eta += e * e
     return arb(up(eta.sqrt()))
 
@@ -1355,7 +1357,8 @@ def _phi_mid(D: Sequence[arb_mat]) -> float:
 
 
 def _phi_ub(
-    D: Sequence[arb_mat], target: float, guide: float | None = None, mv: tuple | None = None
+    D: Sequence[arb_mat], target: float, guide: float | None = None, mv: tuple | None = None,
+    batched: bool = False,
 ) -> float:
     """Upper bound of ``φ = max_{‖e‖=1} ‖Σ e_i D_i‖`` over the ball tensor ``D``.
 
@@ -1366,6 +1369,9 @@ def _phi_ub(
     in ``centres_i + Σ_n slopes_i[n] steps_n``: each cell's norm is then bounded through
     :func:`_eig_bounds_mv`, whose eigenvalue enclosure is tight to first order (its width is
     the first-order change of the eigenvalues, not the norm of the entries' radii).
+    ``batched`` (with ``mv``): the cells are bounded through the mean-value form only, many
+    at a time, by :func:`lyapforce.plant.mrforms.phi_covering` (midpoint-radius numpy
+    arithmetic with proven rounding bounds; the same covering argument).
     """
     coarse = _phi_frobenius(D)
     if coarse <= target:
@@ -1376,6 +1382,25 @@ def _phi_ub(
     rad = math.sqrt(sum(float(D[i][a, b].rad()) ** 2 for i in range(3) for a in range(3) for b in range(3)))
     if (_phi_mid(D) if guide is None else guide) + 0.5 * rad > target:
         return coarse
+    if mv is not None and batched:
+        # the same covering, its cells bounded in batches in midpoint-radius arithmetic
+        from lyapforce.plant import mrforms
+
+        cen, sl, st = mv
+        Dmr = [mrforms.mr_of(d) for d in D]
+        Cmr = [mrforms.mr_of(d) for d in cen]
+        Smr = [[mrforms.mr_of(g) for g in row] for row in sl]
+        steps = []
+        for x in st:
+            xm = float(x.mid())
+            steps.append((xm, up(abs(x - xm))))
+        b = mrforms.phi_covering(
+            (np.array([m for m, _ in Dmr]), np.array([r for _, r in Dmr])),
+            (np.array([m for m, _ in Cmr]), np.array([r for _, r in Cmr])),
+            (np.array([[m for m, _ in row] for row in Smr]), np.array([[r for _, r in row] for row in Smr])),
+            steps, target, _PHI_CELLS,
+        )
+        return min(coarse, b)
 
     def cell_bound(face: int, u0: float, u1: float, v0: float, v1: float) -> float:
         uc, vc = 0.5 * (u0 + u1), 0.5 * (v0 + v1)  # dyadic: exact

@@ -133,6 +133,7 @@ from lyapforce.errors import (
     SingularWorkspaceError,
     SpecError,
 )
+from lyapforce.plant import mrforms
 from lyapforce.plant.bounds import BoundsResult, compute_bounds, phi_unit
 from lyapforce.plant.intervals import (
     ChainEvaluator,
@@ -453,10 +454,13 @@ class _ChainPlant:
 
     coordinates = "joint"
 
-    def __init__(self, robot: PinocchioRobot, branch: str, lo: np.ndarray, hi: np.ndarray) -> None:
+    def __init__(self, robot: PinocchioRobot, branch: str, lo: np.ndarray, hi: np.ndarray,
+                 batched: bool = True) -> None:
         self.robot = robot
         self.branch = branch
         self.ev = ChainEvaluator(chain_from_pinocchio(robot.model, robot.frame_id))
+        # the forms of many boxes at once in numpy (lyapforce.plant.mrforms), where the chain allows
+        self.batched = bool(batched) and self.ev.matrix_level
         self.w_lo, self.w_hi = lo, hi
         atol = tol_mod.JOINT_LIMIT_ATOL
         self.q_lo = robot.q_lower - atol
@@ -678,12 +682,64 @@ class _ChainPlant:
             pencil=pencil,
         )
 
+    def enclose_many(self, boxes: Sequence[tuple[np.ndarray, np.ndarray]]) -> list[_Enclosure | str | None]:
+        """:meth:`enclose` of each box, the forms of all of them evaluated at once.
+
+        With ``batched`` the chain's forms, ``B`` and ``D_i`` come from
+        :func:`lyapforce.plant.mrforms.forms_batch` (midpoint-radius numpy arithmetic with
+        proven rounding-error bounds, all boxes in one pass) instead of python-flint ball by
+        ball; a box whose batched evaluation fails (a value out of range, an inverse not
+        proved) is evaluated by :meth:`enclose`. The results mean the same: every enclosure
+        holds its quantity for every configuration of its box.
+        """
+        if not self.batched or len(boxes) == 0:
+            return [self.enclose(lo, hi) for lo, hi in boxes]
+        lo = np.array([b[0] for b in boxes], dtype=float).T
+        hi = np.array([b[1] for b in boxes], dtype=float).T
+        qc = 0.5 * (lo + hi)
+        h = mrforms.half_widths(lo, hi, qc)
+        be = mrforms.BatchEnclosures(mrforms.forms_batch(self.ev, qc, h), qc, h)
+        out: list[_Enclosure | str | None] = []
+        for n in range(len(boxes)):
+            if not be.good[n]:
+                out.append(self.enclose(boxes[n][0], boxes[n][1]))
+                continue
+            p = be.position(n)
+            inside = True
+            miss = False
+            for i in range(3):
+                if not (up(p[i]) >= self.w_lo[i] and down(p[i]) <= self.w_hi[i]):
+                    miss = True
+                    break
+                inside = inside and down(p[i]) >= self.w_lo[i] and up(p[i]) <= self.w_hi[i]
+            if miss:
+                out.append("outside")
+                continue
+            e = be.enclosure(n)
+            out.append(_Enclosure(
+                B=e["B"], D=e["D"], J=e["J"], q_centre=qc[:, n].copy(), maps_inside=inside,
+                B_mv=e["B_mv"], J_mv=e["J_mv"], D_mv=e["D_mv"], pencil=_LazyPencil(be, n),
+            ))
+        return out
+
     def split_weights(self, enc: _Enclosure | None, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """Edge lengths weighted by how far each joint moves the operational point."""
         if enc is None:
             return hi - lo
         Jm = np.array([[float(enc.J[i, j].mid()) for j in range(3)] for i in range(3)])
         return (hi - lo) * (np.linalg.norm(Jm, axis=0) + 1e-3)
+
+
+class _LazyPencil:
+    """The pencil test's forms ``(J, B_Q)`` of one box of a batch, converted to arb when unpacked."""
+
+    __slots__ = ("be", "n")
+
+    def __init__(self, be: mrforms.BatchEnclosures, n: int) -> None:
+        self.be, self.n = be, n
+
+    def __iter__(self):  # noqa: ANN204
+        return iter((self.be.qmat("J", self.n), self.be.qmat("M", self.n)))
 
 
 class _PointPlant:
@@ -717,6 +773,9 @@ class _PointPlant:
         for j in range(3):
             B[j, j] = self.m[j] + sum((t2[i] * float(self.w[j, i]) for i in range(3)), arb(0))
         return B
+
+    def enclose_many(self, boxes: Sequence[tuple[np.ndarray, np.ndarray]]) -> list[_Enclosure]:
+        return [self.enclose(lo, hi) for lo, hi in boxes]
 
     def enclose(self, lo: np.ndarray, hi: np.ndarray) -> _Enclosure:
         t = [hull(lo[i], hi[i]) - float(self.s[i]) for i in range(3)]
@@ -860,6 +919,13 @@ class ProofSettings:
         one; default: one per branch; 1: one after the other here). Side by side, each branch
         gets ``workers / branches`` of the time budget and ``1 / branches`` of the box budget,
         and all end by the one deadline.
+    engine : str
+        How a Pinocchio arm's joint boxes are enclosed: ``"batched"`` (default) evaluates the
+        second-order forms of :data:`BATCH` boxes at once in midpoint-radius numpy arithmetic
+        with proven rounding-error bounds (:mod:`lyapforce.plant.mrforms`); ``"arb"``, the
+        reference, one box at a time in python-flint balls. Both are rigorous; their
+        enclosures differ only by rounding and the order of evaluation (the batched ones a
+        few per cent wider), so the searches may take slightly different boxes.
     """
 
     tol: float = DEFAULT_TOL
@@ -867,6 +933,7 @@ class ProofSettings:
     time_limit: float = DEFAULT_TIME_LIMIT
     run_sampled: bool = True
     workers: int | None = None
+    engine: str = "batched"
 
 
 def proven_bounds(
@@ -937,16 +1004,18 @@ def proven_bounds(
     """
     _opts = merged_options(ProofSettings, options, settings, owner='proven_bounds')
     tol, max_boxes, time_limit, run_sampled = _opts.tol, _opts.max_boxes, _opts.time_limit, _opts.run_sampled
+    engine = _check_engine(_opts.engine)
     t0 = time.perf_counter()
     ws, xi, ball_inside = _validated_inputs(workspace, branch, e_max, x_inf, tol, time_limit, max_boxes)
     tol = _check_tol(tol)
     if ws.branch == WORST and isinstance(robot, PinocchioRobot):
         return _worst_over_branches(
             robot, ws, em=ws.e_max, x_inf=x_inf, tol=tol, max_boxes=max_boxes, t0=t0,
-            time_limit=float(time_limit), run_sampled=run_sampled, workers=_opts.workers,
+            time_limit=float(time_limit), run_sampled=run_sampled, workers=_opts.workers, engine=engine,
         )
-    plant = _plant_for(robot, ws)
-    s = _Search(robot=robot, plant=plant, ws=ws, tol=tol, t0=t0, x_inf=xi, ball_inside=ball_inside)
+    plant = _plant_for(robot, ws, batched=engine == "batched")
+    s = _Search(robot=robot, plant=plant, ws=ws, tol=tol, t0=t0, x_inf=xi, ball_inside=ball_inside,
+                batch=BATCH if getattr(plant, "batched", False) else 1)
     _seed_attained(s, sampled, run_sampled, attained)
     done = _branch_and_bound(s, max_boxes, float(time_limit))
     return _assemble(s, done)
@@ -985,14 +1054,25 @@ def _validated_inputs(
     return ws, xi, ball_inside
 
 
-def _plant_for(robot: Robot, ws: Workspace) -> _ChainPlant | _PointPlant:
+#: Open boxes split together by the batched engine (their children enclosed in one pass).
+BATCH = 32
+_ENGINES = ("batched", "arb")
+
+
+def _check_engine(engine: str) -> str:
+    if engine not in _ENGINES:
+        raise SpecError("engine", f"must be one of {', '.join(_ENGINES)}, got {engine!r}.")
+    return engine
+
+
+def _plant_for(robot: Robot, ws: Workspace, batched: bool = True) -> _ChainPlant | _PointPlant:
     """Step 2: the searched plant for one branch (``ws.branch``) — joint boxes, or boxes of W for the point model."""
     lo = np.asarray(ws.lower, dtype=float)
     hi = np.asarray(ws.upper, dtype=float)
     if isinstance(robot, PointRobot):
         return _PointPlant(robot, lo, hi)
     if isinstance(robot, PinocchioRobot):
-        return _ChainPlant(robot, ws.branch, lo, hi)
+        return _ChainPlant(robot, ws.branch, lo, hi, batched=batched)
     raise RobotModelError(
         f"proven bounds need a Pinocchio model or the point model, got {type(robot).__name__}."
     )
@@ -1019,6 +1099,7 @@ class _Search:
     sampled: BoundsResult | None = None
     notes: list[str] = field(default_factory=list)
     count: int = 0
+    batch: int = 1  # open boxes split together (their children's enclosures computed at once)
 
 
 def _seed_attained(
@@ -1090,15 +1171,31 @@ def _attain_phi(s: _Search, b: _Box) -> float:
 
 def _evaluate(s: _Search, b: _Box) -> bool:
     """Bound the box; False when it certainly misses the workspace."""
+    return _evaluate_many(s, [b])[0]
+
+
+def _evaluate_many(s: _Search, boxes: Sequence[_Box]) -> list[bool]:
+    """:func:`_evaluate` of each box, their enclosures computed together (``plant.enclose_many``)."""
+    keep = []
+    for b in boxes:
+        s.count += 1
+        if not b.maps_inside:
+            # (inside a box whose whole image lies in W, the contraction has nothing to cut)
+            shrunk = s.plant.contract(b.lo, b.hi)
+            if shrunk is None:
+                continue
+            b.lo, b.hi = shrunk
+        keep.append(b)
+    many = getattr(s.plant, "enclose_many", None)
+    encs = (many([(b.lo, b.hi) for b in keep]) if many is not None
+            else [s.plant.enclose(b.lo, b.hi) for b in keep])
+    ok = {id(b): _bound_box(s, b, enc) for b, enc in zip(keep, encs, strict=True)}
+    return [ok.get(id(b), False) for b in boxes]
+
+
+def _bound_box(s: _Search, b: _Box, enc: _Enclosure | str | None) -> bool:
+    """The bounds of one box from its enclosure; False when it certainly misses the workspace."""
     att, tol = s.att, s.tol
-    s.count += 1
-    if not b.maps_inside:
-        # (inside a box whose whole image lies in W, the contraction has nothing to cut)
-        shrunk = s.plant.contract(b.lo, b.hi)
-        if shrunk is None:
-            return False
-        b.lo, b.hi = shrunk
-    enc = s.plant.enclose(b.lo, b.hi)
     if isinstance(enc, str):
         return False
     b.enc = enc
@@ -1137,7 +1234,7 @@ def _evaluate(s: _Search, b: _Box) -> bool:
     guide = _attain_phi(s, b)
     if not math.isfinite(guide):
         guide = _phi_mid(enc.D)
-    b.phi = min(b.phi, _phi_ub(enc.D, target, guide, enc.D_mv))
+    b.phi = min(b.phi, _phi_ub(enc.D, target, guide, enc.D_mv, batched=s.batch > 1))
     return True
 
 
@@ -1239,10 +1336,28 @@ def _branch_and_bound(s: _Search, max_boxes: int, time_limit: float) -> list[_Bo
                 f"near x = {_fmt(plant.centre(b.lo, b.hi)[1])} m; loosen tol.",
                 partial=_partial(s, rest),
             )
-        a1, b1, a2, b2 = _split(plant, b)
-        for clo, chi in ((a1, b1), (a2, b2)):
-            c = _Box(clo, chi, maps_inside=b.enc is not None and b.enc.maps_inside, phi_dir=b.phi_dir)
-            if _evaluate(s, c):
+        # Split this box and, with it, up to BATCH - 1 more of the worst open boxes (each of
+        # which would be split anyway): their children's enclosures are computed together.
+        group = [b]
+        room = max(1, min(s.batch, (max_boxes - s.count) // 2))
+        while heap and len(group) < room:
+            _, _, g = heapq.heappop(heap)
+            if _excess(g, att, tol) <= 0.0:
+                done.append(g)
+                continue
+            if float(np.max(g.hi - g.lo)) < min_width:
+                heapq.heappush(heap, (-_excess(g, att, tol), serial, g))
+                serial += 1
+                break
+            group.append(g)
+        children = []
+        for g in group:
+            a1, b1, a2, b2 = _split(plant, g)
+            for clo, chi in ((a1, b1), (a2, b2)):
+                children.append(_Box(clo, chi, maps_inside=g.enc is not None and g.enc.maps_inside,
+                                     phi_dir=g.phi_dir))
+        for c, kept in zip(children, _evaluate_many(s, children), strict=True):
+            if kept:
                 serial += 1
                 heapq.heappush(heap, (-_excess(c, att, tol), serial, c))
     if not done:
@@ -1292,6 +1407,7 @@ def _worst_over_branches(
     time_limit: float,
     run_sampled: bool,
     workers: int | None = None,
+    engine: str = "batched",
 ) -> ProvenBounds:
     """``branch="worst"``: prove each branch reachable at the box centre, keep the worst case.
 
@@ -1336,7 +1452,7 @@ def _worst_over_branches(
     budget_out: list[tuple[str, str, ProvenBounds | None]] = []
     if n_workers > 1:
         kw = {"e_max": em, "x_inf": x_inf, "tol": tol, "max_boxes": max(1, max_boxes // len(names)),
-              "run_sampled": run_sampled, "attained": floor}
+              "run_sampled": run_sampled, "attained": floor, "engine": engine}
         for b, out in zip(names, _prove_branches_forked(robot, ws, names, kw, t0 + time_limit, n_workers),
                           strict=True):
             if isinstance(out, ProvenBounds):
@@ -1379,7 +1495,7 @@ def _worst_over_branches(
             parts.append(
                 proven_bounds(
                     robot, ws, branch=b, e_max=em, x_inf=x_inf, tol=tol, max_boxes=max_boxes - used,
-                    time_limit=left, run_sampled=run_sampled, attained=floor,
+                    time_limit=left, run_sampled=run_sampled, attained=floor, engine=engine,
                 )
             )
         except ProofBudgetError as exc:

@@ -1,0 +1,929 @@
+r"""Batched second-order forms in midpoint-radius arithmetic (numpy), for :mod:`lyapforce.plant.proof`.
+
+The proof's hot path evaluates, on every joint box, the chain's ``J``, ``B_Q``, ``∂J/∂q``,
+``∂B_Q/∂q`` and then ``B`` and ``D_i = ∂B/∂x_i`` in second-order Taylor forms
+(:class:`lyapforce.plant.intervals.QMat`, python-flint ``arb`` balls). There each 3×3 ball
+operation costs a few microseconds of Python and wrapper overhead for 27 multiplications.
+This module evaluates the *same* forms for a whole batch of boxes at once, as float64 numpy
+arrays with the boxes on the last axis, and stays rigorous under the default
+round-to-nearest mode by bounding every rounding error explicitly.
+
+Representation
+--------------
+A :class:`BForm` over the joint boxes ``q_c + [-h, h]`` (one per batch entry) holds
+
+.. math::
+
+    X(q) \in X_c + \sum_k L_k\, dq_k + \sum_{k \le n} P_{kn}\, dq_k dq_n + [-\rho, \rho],
+
+with the ten coefficient matrices ``X_c, L_k, P_kn`` **exact floats** (array ``m`` of shape
+``(r, c, 10, N)``, order ``c, l_0, l_1, l_2`` then :data:`PAIRS`) and a *centred* remainder
+of radius ``ρ`` (array ``rr``, ``(r, c, N)``), for every ``q`` in the box. Every rounding
+error made while computing a coefficient is bounded (below) and folded into ``ρ`` times the
+bound of its monomial over the box (``1``, ``h_k``, ``h_k h_n``; ``dq_k² ∈ [0, h_k²]``),
+so the coefficients can stay exact floats: the second-order cancellations of the Taylor
+form happen exactly as in :class:`~lyapforce.plant.intervals.QMat`. Products bound the
+terms of degree three and four, and the remainders, with the absolute values of the
+coefficients, as ``QMat`` does with ball enclosures of its parts (``L_X P_Y + P_X (L_Y +
+P_Y)``, ``(c + L + P)_X ρ_Y + ρ_X Y``).
+
+Error bounds (Rump's analysis, round to nearest, ``u = 2⁻⁵³``)
+--------------------------------------------------------------
+Let every value in an operation be at most :data:`BIG` in magnitude (checked per box:
+a box where some value is larger, or not finite, is reported as not enclosed).
+
+1. *Midpoints.* A sum of at most ``n ≤`` :data:`N_DOT` products of floats, computed in any
+   order (numpy's order; fused multiply-adds only lower the error), satisfies
+   ``|fl(Σ a_i b_i) − Σ a_i b_i| ≤ γ_n Σ |a_i||b_i| + n η`` with ``γ_n = nu/(1 − nu)`` and
+   ``η = 2⁻¹⁰⁷⁵`` per underflowing product (Higham, *Accuracy and Stability of Numerical
+   Algorithms*, 2nd ed., eq. (3.5) and §2.1). Here ``γ_n ≤`` :data:`G` ``= 2(N_DOT + 1)u``
+   bounds the relative part; a sum of two floats has ``|fl(a ± b) − (a ± b)| ≤ u|fl(a ± b)|``
+   (no underflow error).
+2. *Radii.* Every radius is an expression in non-negative floats built from ``+``, ``×``
+   and ``÷`` by a nonnegative float, of depth at most :data:`K_OPS`, evaluated in round to
+   nearest: each operation returns ``fl(z) ≥ z(1 − u) − η`` (``η`` only for products and
+   quotients that underflow), so by induction the exact value is at most
+   ``(ŷ + E')(1 − u)^{-K_OPS}`` where ``E'`` collects the absolute underflow terms, each an
+   ``η`` multiplied by at most three factors ≤ ``2·BIG``, at most ``K_OPS·N_DOT`` of them:
+   ``E' ≤ 2⁻⁹⁰⁰(1 − u)`` for ``BIG = 2⁴⁰``. :func:`_up` returns
+   ``fl(fl(ŷ · (1 + 2(K_OPS + 2)u)) + 2⁻⁹⁰⁰)``; as ``1 + 2(K + 2)u ≥ (1 − u)^{-(K + 2)}`` for
+   ``(K + 2)u ≤ 1/2``, and the two final operations lose at most a factor ``(1 − u)`` each
+   (the last adds non-negatives, no underflow), the result is ≥ the exact radius.
+3. *Transcendentals.* ``sin`` and ``cos`` of the box centres (three per box) come from
+   python-flint's ``arb`` (rigorous balls); their midpoints are the coefficients and their
+   radii go into ``ρ``. The Lagrange remainders ``∓(cos ξ, sin ξ) t³/6`` are bounded with
+   ``|cos ξ| ≤ min(1, |cos q_c| + h)`` (likewise sin).
+4. *Inverse.* ``X_c^{-1}`` is enclosed as ``Y ± ε`` with ``Y`` numpy's float inverse:
+   with ``R = I − Y X_c`` bounded rigorously (1.) and ``‖R‖_∞ ≤ r ≤ 1/2``,
+   ``X_c^{-1} = (I − R)^{-1} Y`` differs from ``Y`` by at most ``‖Y‖_∞ r/(1 − r) ≤ 2r‖Y‖_∞``
+   entrywise. The inverse's coefficients (those of :meth:`lyapforce.plant.intervals.QMat.inv`)
+   are computed in ball arithmetic with that ball and folded into ``ρ``; its remainder term
+   ``E³(I + E)^{-1} Y`` is bounded by ``|E|³ (I + |E| + e²/(1 − e)) |Y|`` for
+   ``‖E‖_∞ ≤ e < 3/4`` (``(I + E)^{-1} = I − E + E²(I + E)^{-1}``, the last term at most
+   ``e²/(1 − e)`` entrywise). A box failing ``r ≤ 1/2`` or ``e < 3/4`` is
+   reported as not enclosed (as ``arb``'s inverse raising ``ZeroDivisionError``).
+
+Exact operations need no bound: negation, transposition, selecting or zeroing rows and
+columns, the skew matrix of a column, products by 0/1 masks.
+
+:func:`forms_batch` evaluates :meth:`lyapforce.plant.intervals.ChainEvaluator._evaluate_forms`
+and :func:`lyapforce.plant.proof._operational` in these forms for a batch of boxes;
+:class:`BatchEnclosures` converts each box's results to ``arb`` balls (exactly:
+``arb(mid, rad)`` represents a float midpoint and radius without rounding), so the per-box
+eigenvalue, singular-value and Φ enclosures of :mod:`lyapforce.plant.intervals` run on them
+unchanged. The ``arb`` evaluation stays the reference (``ChainEvaluator.evaluate``), which
+the tests compare with this one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from flint import arb, arb_mat
+
+__all__ = [
+    "BForm", "BatchEnclosures", "forms_batch", "up_bound", "eig_bounds_mv_many", "phi_covering", "mr_of",
+    "U", "G", "K_OPS", "N_DOT", "BIG",
+]
+
+#: Unit roundoff of float64, round to nearest.
+U = 2.0**-53
+#: Depth bound of every radius expression evaluated between two calls of :func:`_up`.
+K_OPS = 100
+#: Longest sum of products whose rounding error one bound covers.
+N_DOT = 64
+#: ``γ_n ≤ G`` for ``n ≤ N_DOT`` (a power-of-two multiple of u: exact).
+G = 2.0 * (N_DOT + 1) * U
+#: Largest magnitude for which the underflow terms stay below :data:`_ETA` (item 2 of the docstring).
+BIG = 2.0**40
+_UPF = 1.0 + 2.0 * (K_OPS + 2) * U  # exactly representable (an even multiple of u above 1)
+_ETA = 2.0**-900
+#: The pairs (k, n), k ≤ n, of the second-order coefficients, as in :class:`~lyapforce.plant.intervals.QMat`.
+PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+_PAIR_INDEX = {kn: 4 + j for j, kn in enumerate(PAIRS)}
+_DIAG = [4, 7, 9]  # coefficient indices of dq_k², k = 0, 1, 2
+_OFF = [5, 6, 8]
+_DEG = np.array([0, 1, 1, 1, 2, 2, 2, 2, 2, 2])
+
+
+def up_bound(x: np.ndarray | float) -> np.ndarray | float:
+    """A float ≥ the exact value of a non-negative expression whose round-to-nearest value is ``x``.
+
+    The expression (``+``, ``×``, ``÷`` of non-negative floats, depth ≤ :data:`K_OPS`,
+    magnitudes ≤ :data:`BIG`) is item 2 of the module docstring.
+
+    Parameters
+    ----------
+    x : float or ndarray
+        The computed (round-to-nearest) value, ≥ 0.
+
+    Returns
+    -------
+    float or ndarray
+        ``fl(fl(x (1 + 2(K_OPS + 2)u)) + 2⁻⁹⁰⁰)``.
+    """
+    return x * _UPF + _ETA
+
+
+_up = up_bound
+
+
+def _low_pairs() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The coefficient pairs (i, j) of a product of degree ≤ 2, sorted by the output coefficient."""
+    out = []
+    for i in range(10):
+        for j in range(10):
+            if _DEG[i] + _DEG[j] > 2:
+                continue
+            if i == 0:
+                q = j
+            elif j == 0:
+                q = i
+            else:
+                a, b = i - 1, j - 1
+                q = _PAIR_INDEX[(min(a, b), max(a, b))]
+            out.append((q, i, j))
+    out.sort()
+    qs = np.array([t[0] for t in out])
+    starts = np.array([int(np.searchsorted(qs, q)) for q in range(10)])
+    return np.array([t[1] for t in out]), np.array([t[2] for t in out]), qs, starts
+
+
+_PI, _PJ, _PQ, _PSTART = _low_pairs()
+assert len(_PI) == 28 and np.all(np.diff(_PSTART) > 0)
+
+
+class Ctx:
+    """The batch's boxes: half-widths ``h`` (3, N), monomial bounds ``mb`` (10, N), and ``ok`` (N,).
+
+    ``mb`` bounds ``|monomial|`` over each box (``1``, ``h_k``, ``h_k h_n``, ``h_k²``), rounded up;
+    ``half`` (3, N) is ``mb`` of ``dq_k²`` halved (exact), the midpoint of ``[0, h_k²]``.
+    ``ok`` turns False for a box where some value exceeded :data:`BIG` or an inverse failed.
+    """
+
+    def __init__(self, h: np.ndarray) -> None:
+        h = np.asarray(h, dtype=float)
+        self.h = h
+        self.N = h.shape[1]
+        mb = np.empty((10, self.N))
+        mb[0] = 1.0
+        mb[1:4] = h
+        for j, (k, n) in enumerate(PAIRS):
+            mb[4 + j] = _up(h[k] * h[n])
+        self.mb = mb
+        self.half = mb[_DIAG] * 0.5
+        self.ok = np.all(np.isfinite(h), axis=0) & np.all(h <= BIG, axis=0)
+
+    def check(self, *arrays: np.ndarray) -> None:
+        for a in arrays:
+            bad = ~(np.abs(a) <= BIG)
+            if bad.any():
+                self.ok &= ~bad.reshape(-1, self.N).any(axis=0)
+
+
+def _fold(e: np.ndarray, ctx: Ctx) -> np.ndarray:
+    """``Σ_j e_j mb_j`` over the coefficient axis (``e`` (r, c, 10, N) ≥ 0), rounded to nearest."""
+    return np.einsum("rcjn,jn->rcn", e, ctx.mb)
+
+
+def _mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Matrix product over the first two axes, broadcast over the rest (at most 3 terms a sum)."""
+    out = A[:, 0:1] * B[0:1]
+    for k in range(1, A.shape[1]):
+        out = out + A[:, k:k + 1] * B[k:k + 1]
+    return out
+
+
+def _mm_gen(A: np.ndarray, B: np.ndarray, matmul: bool) -> np.ndarray:
+    return _mm(A, B) if matmul else A * B
+
+
+class BForm:
+    """A batch of second-order matrix forms with exact float coefficients (module docstring).
+
+    Parameters
+    ----------
+    m : ndarray (r, c, 10, N)
+        Coefficients ``c, l_0..2, p_kn`` (exact floats).
+    rr : ndarray (r, c, N)
+        Radius of the centred remainder.
+    ctx : Ctx
+    """
+
+    __slots__ = ("m", "rr", "ctx")
+    __array_ufunc__ = None  # ``ndarray @ form`` and ``ndarray - form`` defer to the form
+
+    def __init__(self, m: np.ndarray, rr: np.ndarray, ctx: Ctx) -> None:
+        self.m, self.rr, self.ctx = m, rr, ctx
+
+    # -- construction
+    @staticmethod
+    def const(A: np.ndarray, ctx: Ctx) -> BForm:
+        """The exact float matrix ``A`` (r, c) as a form (no remainder)."""
+        A = np.asarray(A, dtype=float)
+        m = np.zeros(A.shape + (10, ctx.N))
+        m[:, :, 0, :] = A[:, :, None]
+        return BForm(m, np.zeros(A.shape + (ctx.N,)), ctx)
+
+    @staticmethod
+    def variables(qc: np.ndarray, ctx: Ctx) -> list[BForm]:
+        """``q_k = q_{c,k} + dq_k`` (scalar forms, shape (1, 1)) at the exact float centres ``qc`` (3, N)."""
+        out = []
+        for k in range(3):
+            m = np.zeros((1, 1, 10, ctx.N))
+            m[0, 0, 0] = qc[k]
+            m[0, 0, 1 + k] = 1.0
+            out.append(BForm(m, np.zeros((1, 1, ctx.N)), ctx))
+        return out
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.m.shape[:2]
+
+    # -- exact operations
+    def T(self) -> BForm:  # noqa: N802
+        return BForm(self.m.transpose(1, 0, 2, 3), self.rr.transpose(1, 0, 2), self.ctx)
+
+    def __neg__(self) -> BForm:
+        return BForm(-self.m, self.rr, self.ctx)
+
+    def col(self, k: int) -> BForm:
+        return BForm(self.m[:, k:k + 1], self.rr[:, k:k + 1], self.ctx)
+
+    def entry(self, i: int, j: int) -> BForm:
+        return BForm(self.m[i:i + 1, j:j + 1], self.rr[i:i + 1, j:j + 1], self.ctx)
+
+    def mask(self, keep: Sequence[bool], rows: bool = False) -> BForm | None:
+        """Columns (rows if ``rows``) where ``keep`` is false set to zero; None if none is kept."""
+        if all(keep):
+            return self
+        if not any(keep):
+            return None
+        kv = np.array([bool(v) for v in keep], dtype=float)
+        if rows:
+            return BForm(self.m * kv[:, None, None, None], self.rr * kv[:, None, None], self.ctx)
+        return BForm(self.m * kv[None, :, None, None], self.rr * kv[None, :, None], self.ctx)
+
+    def skew(self) -> BForm:
+        """``[v]_×`` of a 3×1 form (entries ±entries of v: exact)."""
+        a, b, c = self.m[0, 0], self.m[1, 0], self.m[2, 0]
+        ra, rb, rc = self.rr[0, 0], self.rr[1, 0], self.rr[2, 0]
+        z, zr = np.zeros_like(a), np.zeros_like(ra)
+        m = np.stack([np.stack([z, -c, b]), np.stack([c, z, -a]), np.stack([-b, a, z])])
+        rr = np.stack([np.stack([zr, rc, rb]), np.stack([rc, zr, ra]), np.stack([rb, ra, zr])])
+        return BForm(m, rr, self.ctx)
+
+    @staticmethod
+    def hstack(cols: Sequence[BForm | None], ctx: Ctx) -> BForm:
+        """The 3×3 form with columns ``cols`` (3×1 forms, None: 0)."""
+        m = np.zeros((3, 3, 10, ctx.N))
+        rr = np.zeros((3, 3, ctx.N))
+        for k, col in enumerate(cols):
+            if col is not None:
+                m[:, k] = col.m[:, 0]
+                rr[:, k] = col.rr[:, 0]
+        return BForm(m, rr, ctx)
+
+    # -- rounded operations
+    def _with_error(self, m: np.ndarray, rr: np.ndarray, err: np.ndarray) -> BForm:
+        """The form with coefficients ``m`` whose rounding errors are at most ``err``."""
+        rr = _up(rr + _fold(err, self.ctx))
+        self.ctx.check(m, rr)
+        return BForm(m, rr, self.ctx)
+
+    def __add__(self, o: BForm | np.ndarray) -> BForm:
+        if isinstance(o, BForm):
+            m = self.m + o.m
+            return self._with_error(m, self.rr + o.rr, U * np.abs(m))
+        m = self.m.copy()
+        m[:, :, 0] = m[:, :, 0] + np.broadcast_to(np.asarray(o, dtype=float), self.shape)[:, :, None]
+        return self._with_error(m, self.rr, U * np.abs(m))
+
+    __radd__ = __add__
+
+    def __sub__(self, o: BForm | np.ndarray) -> BForm:
+        return self + (-o if isinstance(o, BForm) else -np.asarray(o, dtype=float))
+
+    def __rsub__(self, o: np.ndarray) -> BForm:
+        return (-self) + o
+
+    def scale(self, s: float) -> BForm:
+        """``s X`` for a float ``s``."""
+        m = self.m * s
+        return self._with_error(m, abs(s) * self.rr, U * np.abs(m))
+
+    def __rmatmul__(self, A: np.ndarray) -> BForm:
+        """``A X`` for an exact float matrix ``A``."""
+        A = np.asarray(A, dtype=float)
+        m = np.einsum("ik,kjqn->ijqn", A, self.m)
+        err = G * np.einsum("ik,kjqn->ijqn", np.abs(A), np.abs(self.m))
+        return self._with_error(m, np.einsum("ik,kjn->ijn", np.abs(A), self.rr), err)
+
+    def __matmul__(self, o: BForm | np.ndarray) -> BForm:
+        if not isinstance(o, BForm):
+            A = np.asarray(o, dtype=float)
+            m = np.einsum("ikqn,kj->ijqn", self.m, A)
+            err = G * np.einsum("ikqn,kj->ijqn", np.abs(self.m), np.abs(A))
+            return self._with_error(m, np.einsum("ikn,kj->ijn", self.rr, np.abs(A)), err)
+        return self._product(o, True)
+
+    def times(self, o: BForm) -> BForm:
+        """Entrywise product, ``self`` a scalar form (1, 1) broadcast over ``o``."""
+        return self._product(o, False)
+
+    def _abs_parts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(|c|, Σ|L_k| h_k, |Σ_k P_kk h_k²/2| + Σ_k |P_kk| h_k²/2 + Σ_{k<n} |P_kn| h_k h_n)``: bounds of
+        the parts' absolute values over the box (rounded to nearest; the callers round up)."""
+        a = np.abs(self.m)
+        ctx = self.ctx
+        lin = np.einsum("rcjn,jn->rcn", a[:, :, 1:4], ctx.mb[1:4])
+        # Σ_k P_kk dq_k² = Σ_k P_kk half_k + Σ_k P_kk (dq_k² − half_k), |dq_k² − half_k| ≤ half_k
+        dmid = np.abs(np.einsum("rcjn,jn->rcn", self.m[:, :, _DIAG], ctx.half))
+        quad = (dmid + np.einsum("rcjn,jn->rcn", a[:, :, _DIAG], ctx.half)
+                + np.einsum("rcjn,jn->rcn", a[:, :, _OFF], ctx.mb[_OFF]))
+        # (the rounding of dmid: G times the sum of the absolute terms, rounded up)
+        quad = quad + G * np.einsum("rcjn,jn->rcn", a[:, :, _DIAG], ctx.half)
+        return a[:, :, 0], lin, quad
+
+    def _product(self, o: BForm, matmul: bool) -> BForm:
+        X, Y = self.m, o.m
+        A, B = X[:, :, _PI], Y[:, :, _PJ]
+        P = _mm_gen(A, B, matmul)
+        Pa = _mm_gen(np.abs(A), np.abs(B), matmul)
+        m = np.add.reduceat(P, _PSTART, axis=2)
+        err = G * np.add.reduceat(Pa, _PSTART, axis=2)
+        cX, lX, qX = self._abs_parts()
+        cY, lY, qY = o._abs_parts()
+        high = _mm_gen(lX, qY, matmul) + _mm_gen(qX, lY + qY, matmul)
+        rem = _mm_gen(cX + lX + qX, o.rr, matmul) + _mm_gen(self.rr, cY + lY + qY + o.rr, matmul)
+        return self._with_error(m, high + rem, err)
+
+    # -- scalar functions
+    def sin_cos(self) -> tuple[BForm, BForm]:
+        """``sin, cos`` of a variable ``q_k`` of :meth:`variables` (Lagrange remainders of order 3)."""
+        ctx = self.ctx
+        k = int(np.flatnonzero(self.m[0, 0, 1:4, 0] != 0)[0])
+        assert np.all(self.m[0, 0, 1 + k] == 1.0) and not self.rr.any()
+        qc = self.m[0, 0, 0]
+        s_m, s_r, c_m, c_r = (np.empty(ctx.N) for _ in range(4))
+        for n, v in enumerate(qc.tolist()):
+            s, c = arb(v).sin_cos()
+            s_m[n], s_r[n] = float(s.mid()), float(s.rad())
+            c_m[n], c_r[n] = float(c.mid()), float(c.rad())
+        h = ctx.h[k]
+        hk2 = ctx.mb[_DIAG[k]]
+        h3 = _up(hk2 * h / 6.0)
+        cos_bound = np.minimum(1.0, _up(np.abs(c_m) + c_r + h))
+        sin_bound = np.minimum(1.0, _up(np.abs(s_m) + s_r + h))
+        d = _DIAG[k]
+
+        def form(c0: np.ndarray, r0: np.ndarray, l1: np.ndarray, r1: np.ndarray, rem_bound: np.ndarray) -> BForm:
+            # value c0 ± r0, slope l1 ± r1, dq_k² coefficient −c0/2 (± r0/2)
+            m = np.zeros((1, 1, 10, ctx.N))
+            m[0, 0, 0], m[0, 0, 1 + k], m[0, 0, d] = c0, l1, -0.5 * c0
+            rr = _up(r0 + r1 * h + 0.5 * r0 * hk2 + _up(h3 * rem_bound))
+            return BForm(m, rr[None, None], ctx)
+
+        return form(s_m, s_r, c_m, c_r, cos_bound), form(c_m, c_r, -s_m, s_r, sin_bound)
+
+    # -- inverse
+    def inv(self) -> BForm:
+        """Inverse of a 3×3 form, ``X^{-1} = Y − YΔY + YΔYΔY − E³(I + E)^{-1}Y`` (item 4 of the docstring)."""
+        ctx = self.ctx
+        Xc = self.m[:, :, 0]  # (3, 3, N)
+        Xn = np.moveaxis(Xc, -1, 0)
+        det = np.linalg.det(Xn)
+        good = np.isfinite(det) & (det != 0.0)
+        Xs = np.where(good[:, None, None], Xn, np.eye(3))
+        Y = np.moveaxis(np.linalg.inv(Xs), 0, -1)  # (3, 3, N)
+        ctx.ok &= good & np.all(np.isfinite(Y).reshape(9, -1), axis=0)
+        Y = np.where(np.isfinite(Y), Y, 0.0)
+        # R = I − Y X_c, rigorously: |R| ≤ |fl(R)| + G (I + |Y||X_c|)
+        eye = np.eye(3)[:, :, None]
+        R = eye - _mm(Y, Xc)
+        Rb = _up(np.abs(R) + G * (eye + _mm(np.abs(Y), np.abs(Xc))))
+        r = _up(Rb.sum(axis=1).max(axis=0))
+        ynorm = _up(np.abs(Y).sum(axis=1).max(axis=0))
+        ctx.ok &= r <= 0.5
+        eps = _up(2.0 * r * ynorm)  # |X_c^{-1} − Y| ≤ eps entrywise
+        Zb = _Ball(Y, np.broadcast_to(eps, Y.shape).copy(), ctx)
+        L = [_Ball(self.m[:, :, 1 + k], np.zeros_like(Y), ctx) for k in range(3)]
+        ZL = [Zb @ Lk for Lk in L]
+        coef: list[_Ball] = [Zb] + [-(z @ Zb) for z in ZL]
+        for j, (k, n) in enumerate(PAIRS):
+            Pj = _Ball(self.m[:, :, 4 + j], np.zeros_like(Y), ctx)
+            q = (ZL[k] @ ZL[k] @ Zb) if k == n else (ZL[k] @ ZL[n] @ Zb + ZL[n] @ ZL[k] @ Zb)
+            coef.append(q - Zb @ Pj @ Zb)
+        m = np.stack([c.m for c in coef], axis=2)
+        err = np.stack([c.r for c in coef], axis=2)
+        # remainder: −Zρ Z + Z(L Z S + S Z L + S Z S)Z − E³(I + E)^{-1}Z, with Δ = L + S, E = ZΔ
+        cX, lX, qX = self._abs_parts()
+        del cX
+        Za = Zb.abs_upper()
+        La = lX  # |L| ≤ Σ |L_k| h_k (centred)
+        Sa = _up(qX + self.rr)  # |S| ≤ quadratic part + remainder (as absolute bounds)
+        Ea = _up(_mm(Za, _up(La + Sa)))
+        e = _up(Ea.sum(axis=1).max(axis=0))
+        ctx.ok &= e < 0.75
+        e_safe = np.where(e < 0.75, e, 0.0)
+        # (I + E)^{-1} = I − E + E²(I + E)^{-1}, ‖E²(I + E)^{-1}‖_∞ ≤ e²/(1 − e): entrywise
+        # |(I + E)^{-1}| ≤ I + |E| + e²/(1 − e)
+        f = _up(e_safe * e_safe / (1.0 - e_safe))
+        inv_b = _up(eye + Ea + f[None, None, :])
+        t1 = _mm(_mm(Za, self.rr), Za)
+        mid = _mm(_mm(La, Za), Sa) + _mm(_mm(Sa, Za), La) + _mm(_mm(Sa, Za), Sa)
+        t2 = _mm(_mm(Za, _up(mid)), Za)
+        t3 = _mm(_mm(_mm(_mm(Ea, Ea), Ea), inv_b), Za)
+        rr = _up(_up(t1) + _up(t2) + _up(t3))
+        return self._with_error(m, rr, err)
+
+    # -- results over the box
+    def enclosure_parts(self, mv: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """``(mid, rad)`` (r, c, N) of a ball holding ``X(q)`` over each box (``mv``: the
+        mean-value centre ``C`` with ``X(q) ∈ C + Σ_k L_k dq_k``, i.e. without the linear part)."""
+        ctx = self.ctx
+        c = self.m[:, :, 0]
+        pd = self.m[:, :, _DIAG]
+        mid = c + np.einsum("rcjn,jn->rcn", pd, ctx.half)
+        a = np.abs(self.m)
+        mid_err = G * (np.abs(c) + np.einsum("rcjn,jn->rcn", a[:, :, _DIAG], ctx.half))
+        rad = (np.einsum("rcjn,jn->rcn", a[:, :, _OFF], ctx.mb[_OFF])
+               + np.einsum("rcjn,jn->rcn", a[:, :, _DIAG], ctx.half) + self.rr + mid_err)
+        if not mv:
+            rad = rad + np.einsum("rcjn,jn->rcn", a[:, :, 1:4], ctx.mb[1:4])
+        return mid, _up(rad)
+
+
+class _Ball:
+    """A batch of ball matrices ``(mid, rad)`` (r, c, N) in midpoint-radius arithmetic (for :meth:`BForm.inv`)."""
+
+    __slots__ = ("m", "r", "ctx")
+
+    def __init__(self, m: np.ndarray, r: np.ndarray, ctx: Ctx) -> None:
+        self.m, self.r, self.ctx = m, r, ctx
+
+    def __neg__(self) -> _Ball:
+        return _Ball(-self.m, self.r, self.ctx)
+
+    def __matmul__(self, o: _Ball) -> _Ball:
+        # A B ⊆ A_m B_m ± (|A_m| B_r + A_r (|B_m| + B_r)), plus the rounding of A_m B_m
+        am, bm = np.abs(self.m), np.abs(o.m)
+        m = _mm(self.m, o.m)
+        r = _up(_mm(am, o.r) + _mm(self.r, bm + o.r) + G * _mm(am, bm))
+        self.ctx.check(m, r)
+        return _Ball(m, r, self.ctx)
+
+    def __add__(self, o: _Ball) -> _Ball:
+        m = self.m + o.m
+        return _Ball(m, _up(self.r + o.r + U * np.abs(m)), self.ctx)
+
+    def __sub__(self, o: _Ball) -> _Ball:
+        return self + (-o)
+
+    def abs_upper(self) -> np.ndarray:
+        return _up(np.abs(self.m) + self.r)
+
+
+# --------------------------------------------------------------------------- the chain, batched
+def forms_batch(ev, qc: np.ndarray, h: np.ndarray) -> dict:  # noqa: ANN001 - ChainEvaluator
+    """``p, J, ∂J/∂q, B_Q, ∂B_Q/∂q``, then ``J^{-1}, B, D_i`` in forms over a batch of joint boxes.
+
+    The operations of :meth:`lyapforce.plant.intervals.ChainEvaluator._evaluate_forms` and
+    :func:`lyapforce.plant.proof._operational`, one for one, on :class:`BForm` batches.
+
+    Parameters
+    ----------
+    ev : ChainEvaluator
+        With ``matrix_level`` (an all-revolute 3-joint chain, symmetric link inertias).
+    qc : ndarray (3, N)
+        Box centres (exact floats), rad.
+    h : ndarray (3, N)
+        Half-widths, rad: each box is contained in ``qc ± h``.
+
+    Returns
+    -------
+    dict
+        ``ctx`` (its ``ok`` marks the boxes enclosed), forms ``p``, ``J``, ``M``, ``B`` and
+        the list ``D``.
+    """
+    c = ev.c
+    ctx = Ctx(h)
+    sup = ev.support
+    q = BForm.variables(np.asarray(qc, dtype=float), ctx)
+    eye = np.eye(3)
+    Rp = [np.asarray(R, dtype=float) for R in c.R_place]
+    pp = [np.asarray(p, dtype=float).reshape(3, 1) for p in c.p_place]
+    ax = [np.asarray(a, dtype=float).reshape(3, 1) for a in c.axis]
+    Ks = [_np_skew(np.asarray(a, dtype=float)) for a in c.axis]
+    # [a]_×² as a form: its products' rounding (none for a coordinate axis) goes into the remainder
+    K2s = [BForm.const(K, ctx) @ K for K in Ks]
+    Rw: list = [None] * 3
+    ow: list = [None] * 3
+    zw: list = [None] * 3
+    for i in range(3):
+        par = c.parent[i]
+        if par < 0:
+            Rpre = BForm.const(Rp[i], ctx)
+            o = BForm.const(pp[i], ctx)
+        else:
+            Rpre = Rw[par] @ Rp[i]
+            o = ow[par] + Rw[par] @ pp[i]
+        s, co = q[i].sin_cos()
+        Rj = s.times(BForm.const(Ks[i], ctx)) + (1.0 - co).times(K2s[i]) + eye
+        Rw[i] = Rpre @ Rj
+        ow[i] = o
+        zw[i] = Rpre @ ax[i]
+    W = [z.skew() for z in zw]
+    f = c.frame_joint
+    pf = ow[f] + Rw[f] @ np.asarray(c.p_frame, dtype=float).reshape(3, 1)
+
+    def point_jacobian(a: BForm, body: int) -> BForm:
+        return BForm.hstack([W[k] @ (a - ow[k]) if k in sup[body] else None for k in range(3)], ctx)
+
+    def d_point_jacobian(A: BForm, body: int, m: int) -> BForm | None:
+        if m not in sup[body]:
+            return None
+        out = (W[m] @ A).mask([k in sup[body] and m in sup[k] for k in range(3)])
+        cols: list = [None] * 3
+        Am = A.col(m)
+        extra = False
+        for k in sup[body]:
+            if m not in sup[k]:
+                cols[k] = W[k] @ Am
+                extra = True
+        if extra:
+            t = BForm.hstack(cols, ctx)
+            out = t if out is None else out + t
+        return BForm.const(np.zeros((3, 3)), ctx) if out is None else out
+
+    J = point_jacobian(pf, f)
+    dJ = [d_point_jacobian(J, f, m) for m in range(3)]
+    Zc = BForm.hstack(zw, ctx)
+    M = BForm.const(np.diag(np.asarray(c.armature, dtype=float)), ctx)
+    dM: list = [None, None, None]
+    for j in range(3):
+        cm = ow[j] + Rw[j] @ np.asarray(c.lever[j], dtype=float).reshape(3, 1)
+        Jv = point_jacobian(cm, j)
+        Jw = Zc.mask([k in sup[j] for k in range(3)])
+        Iw = (Rw[j] @ np.asarray(c.inertia[j], dtype=float)) @ Rw[j].T()
+        IJw = Iw @ Jw
+        M = M + (Jv.T() @ Jv).scale(float(c.mass[j])) + Jw.T() @ IJw
+        for m in sup[j]:
+            dJv = d_point_jacobian(Jv, j, m)
+            t1 = dJv.T() @ Jv
+            G_ = (W[m] @ Jw).T() @ IJw
+            NG = G_.mask([not (k in sup[j] and m in sup[k] and k != m) for k in range(3)], rows=True)
+            term = (t1 + t1.T()).scale(float(c.mass[j]))
+            if NG is not None:
+                term = term - (NG + NG.T())
+            dM[m] = term if dM[m] is None else dM[m] + term
+    zero = BForm.const(np.zeros((3, 3)), ctx)
+    dJ = [zero if d is None else d for d in dJ]
+    dM = [zero if d is None else d for d in dM]
+    # _operational: J^{-1}, B = J^{-T} B_Q J^{-1}, D_i = J^{-T} ∂_x B_Q J^{-1} − K − Kᵀ
+    Jinv = J.inv()
+    Jit = Jinv.T()
+    B = (Jit @ M) @ Jinv
+    D = []
+    for i in range(3):
+        a = [Jinv.entry(k, i) for k in range(3)]
+        dJx = a[0].times(dJ[0]) + a[1].times(dJ[1]) + a[2].times(dJ[2])
+        dMx = a[0].times(dM[0]) + a[1].times(dM[1]) + a[2].times(dM[2])
+        K = (B @ dJx) @ Jinv
+        D.append((Jit @ dMx) @ Jinv - K - K.T())
+    return {"ctx": ctx, "p": pf, "J": J, "M": M, "B": B, "D": D}
+
+
+def _np_skew(a: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+# --------------------------------------------------------------------------- conversion to arb
+def _arb_matrix(mid: np.ndarray, rad: np.ndarray | None) -> arb_mat:
+    """An arb ball matrix with exactly these float midpoints and radii (``arb(m, r)`` is exact)."""
+    if rad is None:
+        return arb_mat(mid.tolist())
+    return arb_mat([[arb(a, b) for a, b in zip(rm, rr, strict=True)] for rm, rr in
+                    zip(mid.tolist(), rad.tolist(), strict=True)])
+
+
+class BatchEnclosures:
+    """The per-box ``arb`` objects the proof's enclosure tests take, from :func:`forms_batch`.
+
+    Parameters
+    ----------
+    out : dict
+        The result of :func:`forms_batch`.
+    qc, h : ndarray (3, N)
+        The boxes' centres and half-widths, as given to it.
+    """
+
+    def __init__(self, out: dict, qc: np.ndarray, h: np.ndarray) -> None:
+        self.out = out
+        self.ctx = out["ctx"]
+        self.qc, self.h = qc, h
+        pm, pr = out["p"].enclosure_parts()
+        self.p = (pm[:, 0], pr[:, 0])  # (3, N) each
+        self.parts = {}
+        for name in ("B", "J"):
+            F = out[name]
+            self.parts[name] = (F.enclosure_parts(), F.enclosure_parts(mv=True))
+        self.Dparts = [(F.enclosure_parts(), F.enclosure_parts(mv=True)) for F in out["D"]]
+        good = self.ctx.ok.copy()
+        for arrs in [self.p] + [a for v in self.parts.values() for a in v] + [a for v in self.Dparts for a in v]:
+            for x in arrs:
+                good &= np.all(np.isfinite(x).reshape(-1, self.ctx.N), axis=0)
+        self.good = good
+
+    def position(self, n: int) -> list[arb]:
+        """The operational point's enclosure over box ``n`` (3 arb balls)."""
+        pm, pr = self.p
+        return [arb(float(pm[i, n]), float(pr[i, n])) for i in range(3)]
+
+    def steps(self, n: int) -> list[arb]:
+        return [arb(0.0, float(self.h[k, n])) for k in range(3)]
+
+    def _mat(self, mr: tuple[np.ndarray, np.ndarray], n: int) -> arb_mat:
+        return _arb_matrix(mr[0][:, :, n], mr[1][:, :, n])
+
+    def _slopes(self, F: BForm, n: int) -> list[arb_mat]:
+        return [_arb_matrix(F.m[:, :, 1 + k, n], None) for k in range(3)]
+
+    def enclosure(self, n: int) -> dict:
+        """``B``, ``D``, ``J`` and their mean-value sets over box ``n`` (arb), as :class:`~lyapforce.plant.proof._Enclosure` takes them."""
+        st = self.steps(n)
+        (Be, Bmv), (Je, Jmv) = self.parts["B"], self.parts["J"]
+        out = self.out
+        return {
+            "B": self._mat(Be, n), "J": self._mat(Je, n),
+            "D": tuple(self._mat(e, n) for e, _ in self.Dparts),
+            "B_mv": (self._mat(Bmv, n), self._slopes(out["B"], n), st),
+            "J_mv": (self._mat(Jmv, n), self._slopes(out["J"], n), st),
+            "D_mv": (tuple(self._mat(mv, n) for _, mv in self.Dparts),
+                     tuple(self._slopes(F, n) for F in out["D"]), st),
+        }
+
+    def qmat(self, name: str, n: int):  # noqa: ANN201 - QMat
+        """Form ``name`` (``"J"``, ``"M"``, ...) of box ``n`` as an arb :class:`~lyapforce.plant.intervals.QMat`."""
+        from lyapforce.plant.intervals import QMat
+
+        F = self.out[name]
+        Q = [arb(float(self.qc[k, n]), float(self.h[k, n])) for k in range(3)]
+        ctx = QMat.variables([arb(float(self.qc[k, n])) for k in range(3)], Q)[0].ctx
+        c = _arb_matrix(F.m[:, :, 0, n], None)
+        l = [_arb_matrix(F.m[:, :, 1 + k, n], None) for k in range(3)]  # noqa: E741
+        p = [_arb_matrix(F.m[:, :, 4 + j, n], None) for j in range(6)]
+        rr = F.rr[:, :, n]
+        r = _arb_matrix(np.zeros_like(rr), rr)
+        return QMat(c, l, p, r, ctx)
+
+
+def half_widths(lo: np.ndarray, hi: np.ndarray, qc: np.ndarray) -> np.ndarray:
+    """``h ≥ max(hi − qc, qc − lo)`` (rounded up), so that ``[lo, hi] ⊆ qc ± h``."""
+    return _up(np.maximum(hi - qc, qc - lo))
+
+
+
+# --------------------------------------------------------------------------- Φ: the covering of the sphere, cells batched
+# Directed rounding by one ulp: under round to nearest the exact result of an operation lies
+# within half an ulp of the computed one, so stepping to the next float outwards bounds it.
+def _dn(x: np.ndarray) -> np.ndarray:
+    return np.nextafter(x, -np.inf)
+
+
+def _upn(x: np.ndarray) -> np.ndarray:
+    return np.nextafter(x, np.inf)
+
+
+def mr_of(A) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001 - arb_mat
+    """``(mid, rad)`` float arrays of a ball matrix, the float ball containing the arb one.
+
+    Parameters
+    ----------
+    A : arb_mat
+        The ball matrix.
+
+    Returns
+    -------
+    tuple of ndarray
+        Midpoints (nearest floats) and radii (rounded up, covering the midpoints' rounding).
+    """
+    n, m = A.nrows(), A.ncols()
+    mid = np.empty((n, m))
+    rad = np.empty((n, m))
+    for i in range(n):
+        for j in range(m):
+            a = A[i, j]
+            am = a.mid()
+            f = float(am)
+            r = a.rad()
+            if arb(f) != am:  # a midpoint beyond float precision: cover the difference
+                r = r + abs(am - f)
+            mid[i, j] = f
+            rad[i, j] = float(r.upper()) if arb(float(r.upper())) >= r.upper() else _upn(float(r.upper()))
+    return mid, rad
+
+
+def _bmm(Am: np.ndarray, Ar: np.ndarray, Bm: np.ndarray, Br: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Ball product (midpoint-radius, rigorous; module docstring items 1-2)."""
+    am, bm = np.abs(Am), np.abs(Bm)
+    return _mm(Am, Bm), _up(_mm(am, Br) + _mm(Ar, bm + Br) + G * _mm(am, bm))
+
+
+def _combine(c: np.ndarray, Xm: np.ndarray, Xr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``Σ_i c_i X_i`` for exact coefficients ``c`` (3, M) and ball matrices ``X_i`` (3, 3, 3): (3, 3, M)."""
+    m = np.einsum("iab,iM->abM", Xm, c)
+    ac = np.abs(c)
+    r = _up(np.einsum("iab,iM->abM", Xr, ac) + G * np.einsum("iab,iM->abM", np.abs(Xm), ac))
+    return m, r
+
+
+#: The Gershgorin scalings α of :func:`lyapforce.plant.intervals._gershgorin`.
+_ALPHAS = (1.0, 0.3, 0.1, 0.03, 0.01, 0.003)
+
+
+def _ratios() -> np.ndarray:
+    """``s_i/s_j`` (upper bounds) of the scalings ``s = α e_k + (1 − e_k)``: (len(_ALPHAS), 2, 3, 3), k = 0 then 2.
+    Diagonal entries 0 (the discs' radii skip them)."""
+    R = np.ones((len(_ALPHAS), 2, 3, 3))
+    for a, alpha in enumerate(_ALPHAS):
+        inv_alpha = float(_upn(1.0 / alpha))  # ≥ 1/α
+        for kk, k in enumerate((0, 2)):
+            R[a, kk, k, :] = alpha  # i = k: α / 1, exact
+            R[a, kk, :, k] = inv_alpha  # j = k: 1 / α
+    R[:, :, np.arange(3), np.arange(3)] = 0.0
+    return R
+
+
+_RATIOS = _ratios()
+
+
+def _gershgorin_many(Tm: np.ndarray, Tr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(lo, hi)`` (M,): Gershgorin bounds of the eigenvalues of every real-spectrum matrix in
+    the balls ``T`` (3, 3, M), after the similarity ``diag(s) T diag(s)⁻¹`` with ``s = α e_k + (1 − e_k)``
+    (``k = 0`` for lo, ``k = 2`` for hi), best of :data:`_ALPHAS` (as :func:`~lyapforce.plant.intervals._gershgorin`)."""
+    a = _up(np.abs(Tm) + Tr)  # ≥ |T'_ij|
+    rad = _up(np.einsum("akij,ijM->akiM", _RATIOS, a))  # disc radii, (alpha, k, i, M)
+    dm, dr = np.diagonal(Tm).T, np.diagonal(Tr).T  # (3, M)
+    dlo = _dn(dm - dr)
+    dhi = _upn(dm + dr)
+    lo = np.max(np.min(_dn(dlo[None] - rad[:, 0]), axis=1), axis=0)
+    hi = np.min(np.max(_upn(dhi[None] + rad[:, 1]), axis=1), axis=0)
+    return lo, hi
+
+
+def _congruence(V: np.ndarray, Xm: np.ndarray, Xr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``Vᵀ X V`` for exact float ``V`` (3, 3, M) and balls ``X`` (3, 3, K, M): midpoints and radii."""
+    Vb = V[:, :, None, :]
+    Va = np.abs(Vb)
+    Vt, Vta = Vb.transpose(1, 0, 2, 3), Va.transpose(1, 0, 2, 3)
+    Ym = _mm(Xm, Vb)
+    Yr = _up(_mm(Xr, Va) + G * _mm(np.abs(Xm), Va))
+    Pm = _mm(Vt, Ym)
+    Pr = _up(_mm(Vta, Yr) + G * _mm(Vta, np.abs(Ym)))
+    return Pm, Pr
+
+
+def eig_bounds_mv_many(
+    box: tuple[np.ndarray, np.ndarray], centre: tuple[np.ndarray, np.ndarray],
+    slopes: Sequence[tuple[np.ndarray, np.ndarray]], steps: Sequence[tuple[float, float]],
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`lyapforce.plant.intervals._eig_bounds_mv` (``direct=False``) for M ball matrices (3, 3, M) at once.
+
+    With ``V`` the float eigenvectors of the centre's midpoints, ``T = VᵀCV + Σ_n (VᵀG_nV) steps_n``
+    met with ``VᵀAV``, scaled Gershgorin discs bound the eigenvalues of T and Ostrowski's
+    theorem (``θ ∈ [1 − η, 1 + η]``, ``η ≥ ‖VᵀV − I‖_F``) carries them back. Every rounding is
+    bounded (module docstring; signed results are stepped one ulp outwards, which bounds a
+    round-to-nearest result); ``(-inf, inf)`` where a value is not finite or ``η ≥ 1/2``.
+
+    Parameters
+    ----------
+    box : (mid, rad)
+        Ball matrices ``A`` (3, 3, M) holding the matrices bounded.
+    centre : (mid, rad)
+        ``C`` (3, 3, M) of the mean-value set ``C + Σ_n G_n steps_n``.
+    slopes : sequence of (mid, rad)
+        ``G_n``, each (3, 3, M).
+    steps : sequence of (float, float)
+        ``steps_n`` as (midpoint, radius), the same for every matrix.
+
+    Returns
+    -------
+    tuple of ndarray
+        ``(lo, hi)`` (M,): ``lo ≤ λ_min``, ``λ_max ≤ hi`` for every symmetric matrix in both sets.
+    """
+    Cm, Cr = centre
+    M = Cm.shape[2]
+    S = 0.5 * (Cm + Cm.transpose(1, 0, 2))  # any symmetric float matrix serves (a guide)
+    finite = np.all(np.isfinite(S).reshape(9, M), axis=0)
+    S = np.where(finite[None, None, :], S, 0.0)
+    _w, Vn = np.linalg.eigh(np.moveaxis(S, -1, 0))
+    V = np.moveaxis(Vn, 0, -1)  # (3, 3, M), exact floats
+    Xm = np.stack([Cm, box[0]] + [g[0] for g in slopes], axis=2)
+    Xr = np.stack([Cr, box[1]] + [g[1] for g in slopes], axis=2)
+    Pm, Pr = _congruence(V, Xm, Xr)
+    sm = np.array([float(x[0]) for x in steps])[None, None, :, None]
+    sr = np.array([float(x[1]) for x in steps])[None, None, :, None]
+    Gm, Gr = Pm[:, :, 2:], Pr[:, :, 2:]
+    # (G ± Gr)(s ± sr) ⊆ G s ± (|G| sr + Gr (|s| + sr)); the sum of the four terms rounded
+    Qm = Gm * sm
+    Tm = Pm[:, :, 0] + Qm.sum(axis=2)
+    Tr = _up(Pr[:, :, 0] + np.sum(np.abs(Gm) * sr + Gr * (np.abs(sm) + sr), axis=2)
+             + G * (np.abs(Pm[:, :, 0]) + np.sum(np.abs(Qm), axis=2)))
+    Bm, Br = Pm[:, :, 1], Pr[:, :, 1]
+    lo = np.maximum(_dn(Tm - Tr), _dn(Bm - Br))
+    hi = np.minimum(_upn(Tm + Tr), _upn(Bm + Br))
+    meet = lo <= hi
+    mid = 0.5 * (lo + hi)
+    rad = _upn(np.maximum(_upn(hi - mid), _upn(mid - lo)))
+    Tm, Tr = np.where(meet, mid, Tm), np.where(meet, rad, Tr)
+    # η ≥ ‖VᵀV − I‖_F: |fl(VᵀV) − VᵀV| ≤ G |Vᵀ||V|, the subtraction of I stepped outwards
+    Em = _mm(V.transpose(1, 0, 2), V)
+    Ea = _up(_upn(np.abs(Em - np.eye(3)[:, :, None])) + G * _mm(np.abs(V).transpose(1, 0, 2), np.abs(V)))
+    eta = _upn(np.sqrt(_up(np.sum(Ea * Ea, axis=(0, 1)))))
+    lo_t, hi_t = _gershgorin_many(Tm, Tr)
+    ok = finite & (eta < 0.5) & np.all(np.isfinite(Tr).reshape(9, M), axis=0)
+    eta = np.where(ok, eta, 0.0)
+    p1, m1 = _upn(1.0 + eta), _dn(1.0 - eta)
+    lo = np.where(lo_t > 0, _dn(lo_t / p1), _dn(lo_t / m1))
+    hi = np.where(hi_t > 0, _upn(hi_t / m1), _upn(hi_t / p1))
+    lo = np.where(ok & np.isfinite(lo), lo, -np.inf)
+    hi = np.where(ok & np.isfinite(hi), hi, np.inf)
+    return lo, hi
+
+
+def phi_covering(
+    D: tuple[np.ndarray, np.ndarray], centres: tuple[np.ndarray, np.ndarray],
+    slopes: tuple[np.ndarray, np.ndarray], steps: Sequence[tuple[float, float]],
+    target: float, max_cells: int,
+) -> float:
+    """Upper bound of ``φ = max_{‖e‖=1} ‖Σ e_i D_i‖`` by the covering of the sphere, cells in batches.
+
+    The covering of :func:`lyapforce.plant.intervals._phi_ub` (each cell of a cube face, of
+    centre direction ``e_C`` and angular radius δ: ``φ ≤ max_C ‖Σ e_{C,i} D_i‖ / (‖e_C‖ cos δ)``),
+    each cell's norm bounded through the mean-value form (:func:`eig_bounds_mv_many`). Cells
+    are refined in rounds, the worst first, until the bound is at most ``target`` or about
+    ``max_cells`` cells have been evaluated.
+
+    Parameters
+    ----------
+    D : (mid, rad), each (3, 3, 3)
+        ``D_i`` (first axis i) over the box.
+    centres, slopes : (mid, rad)
+        ``D_i ∈ centres_i + Σ_n slopes_i[n] steps_n``: centres (3, 3, 3), slopes (3, 3, 3, 3) (i, n, a, b).
+    steps : sequence of 3 (mid, rad)
+    target : float
+    max_cells : int
+
+    Returns
+    -------
+    float
+        The bound (``inf`` if no cell could be bounded).
+    """
+    cells = np.array([(f, u0, u0 + 1.0, v0, v0 + 1.0) for f in range(3) for u0 in (-1.0, 0.0)
+                      for v0 in (-1.0, 0.0)])
+    done_max = -np.inf
+    count = 0
+    while True:
+        b = _cell_bounds(cells, D, centres, slopes, steps)
+        count += len(cells)
+        worst = max(done_max, float(np.max(b)))
+        if worst <= target or count >= max_cells:
+            return worst
+        bad = b > target
+        if 4 * int(bad.sum()) > max_cells - count + 3:
+            return worst  # the budget cannot split every cell above the target: no refinement can finish
+        done_max = max(done_max, float(np.max(b[~bad])) if (~bad).any() else -np.inf)
+        f, u0, u1, v0, v1 = cells[bad].T
+        um, vm = 0.5 * (u0 + u1), 0.5 * (v0 + v1)
+        cells = np.concatenate([
+            np.stack([f, a0, a1, b0, b1], axis=1)
+            for a0, a1 in ((u0, um), (um, u1)) for b0, b1 in ((v0, vm), (vm, v1))
+        ])
+
+
+def _cell_bounds(cells: np.ndarray, D: tuple, centres: tuple, slopes: tuple, steps: Sequence) -> np.ndarray:
+    """Upper bounds of ``‖Σ e_{C,i} D_i‖ / (‖e_C‖ cos δ_C)`` over the cells (M, 5) ``(face, u0, u1, v0, v1)``."""
+    M = len(cells)
+    f = cells[:, 0].astype(int)
+    u0, u1, v0, v1 = cells[:, 1], cells[:, 2], cells[:, 3], cells[:, 4]
+    uc, vc = 0.5 * (u0 + u1), 0.5 * (v0 + v1)  # dyadic: exact
+    c = np.zeros((3, M))
+    idx = np.arange(M)
+    c[f, idx] = 1.0
+    c[(f + 1) % 3, idx] = uc
+    c[(f + 2) % 3, idx] = vc
+    Lm, Lr = _combine(c, *D)
+    Cm, Cr = _combine(c, *centres)
+    Sm, Sr = slopes
+    sl = [_combine(c, Sm[:, n], Sr[:, n]) for n in range(Sm.shape[1])]
+    lo, hi = eig_bounds_mv_many((Lm, Lr), (Cm, Cr), sl, steps)
+    norm = np.maximum(hi, -lo)
+    norm_c = _dn(np.sqrt(_dn(_dn(1.0 + _dn(uc * uc)) + _dn(vc * vc))))
+    du, dv = u1 - u0, v1 - v0
+    half_diag_sq = _upn(_upn(_upn(du * du) + _upn(dv * dv)) * 0.25)
+    cos_delta = _dn(1.0 - _upn(half_diag_sq * 0.5))
+    den = _dn(norm_c * cos_delta)
+    out = np.where(cos_delta > 0, _upn(norm / np.where(den > 0, den, 1.0)), np.inf)
+    return np.where(np.isfinite(out) & (den > 0), out, np.inf)

@@ -1,0 +1,423 @@
+"""The batched midpoint-radius forms (lyapforce.plant.mrforms) against exact and independent references.
+
+Three levels, each against a reference that shares no rounding with the code under test:
+
+* every rounding-error bound, on adversarial inputs (cancellation, tiny, subnormal and huge
+  magnitudes), against exact rational arithmetic (:class:`fractions.Fraction`): the exact
+  result of each operation, for exact points inside the operands, lies within the computed
+  midpoint ± radius;
+* the chain (:func:`~lyapforce.plant.mrforms.forms_batch`): its enclosures of ``J``, ``B`` and
+  ``D_i = ∂B/∂x_i`` hold Pinocchio's values at points of random boxes (corners included),
+  overlap the python-flint reference (``ChainEvaluator.evaluate`` and ``_operational``),
+  hold the reference's midpoints and are at most a few per cent wider; a box evaluated in a
+  batch gets exactly the enclosures it gets alone (the vectorised ones are the scalar ones);
+* the proof: the batched engine's bounds bracket the sampled values, as the reference
+  engine's do, and agree with them within the gap target.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from fractions import Fraction as F
+
+import numpy as np
+import pytest
+from flint import arb
+
+from lyapforce.plant import mrforms as mf
+from lyapforce.plant import proof
+from lyapforce.plant.bounds import compute_bounds
+from lyapforce.plant.intervals import ChainEvaluator, QMat, chain_from_pinocchio, hull
+from lyapforce.plant.robots import panda, puma560, ur5
+from lyapforce.spec import Workspace
+
+#: Relative slack for float samples (Pinocchio's values carry ~1e-13 rounding) against enclosures.
+SAMPLE_RTOL = 1e-9
+#: The batched enclosure's radius may exceed the reference's by this fraction at most (its
+#: remainders are bounded through absolute values where arb keeps signed midpoints; measured
+#: up to 17 % on these boxes of half-width up to 0.04 rad, 2-6 % on the proof's typical boxes).
+WIDTH_RTOL = 0.25
+PAIRS = mf.PAIRS
+
+# Magnitude families: cancellation-prone, tiny, subnormal, large.
+_SCALES = [1.0, 1e-8, 1e8, 1e-300, 5e-324 * 7, 1e11]
+
+
+def _adversarial(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
+    """Floats mixing signs and the magnitudes of ``_SCALES``, with near-cancelling pairs."""
+    x = rng.standard_normal(shape) * rng.choice(_SCALES, size=shape)
+    flat = x.reshape(-1)
+    for i in range(0, flat.size - 1, 3):  # a + b ≈ 0: catastrophic cancellation
+        flat[i + 1] = -flat[i] * (1 + rng.choice([0.0, 2.0**-52, 2.0**-30]))
+    return x
+
+
+def _frac(a: np.ndarray) -> np.ndarray:
+    return np.vectorize(F, otypes=[object])(a)
+
+
+def _point_in(mid: np.ndarray, rad: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Exact rational points inside the balls (corners and random)."""
+    t = np.vectorize(F, otypes=[object])(rng.choice([-1, 1, 0], size=mid.shape))
+    return _frac(mid) + t * _frac(rad)
+
+
+def _mm_exact(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    return np.array([[sum((A[i, k] * B[k, j] for k in range(A.shape[1])), F(0)) for j in range(B.shape[1])]
+                     for i in range(A.shape[0])], dtype=object)
+
+
+# --------------------------------------------------------------------------- rounding bounds
+def test_up_bound_covers_sums_of_products_exactly():
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        a = np.abs(_adversarial(rng, (12,)))
+        b = np.abs(_adversarial(rng, (12,)))
+        a = np.minimum(a, 2.0**19)
+        b = np.minimum(b, 2.0**19)
+        y = float(np.sum(a * b))
+        exact = sum((F(x) * F(z) for x, z in zip(a.tolist(), b.tolist(), strict=True)), F(0))
+        assert F(mf.up_bound(y)) >= exact
+
+
+@pytest.mark.parametrize("seed", range(6), ids=lambda s: f"seed{s}")
+def test_ball_product_encloses_exact_products(seed):
+    rng = np.random.default_rng(seed)
+    N = 4
+    ctx = mf.Ctx(np.full((3, N), 0.01))
+    Am, Bm = _adversarial(rng, (3, 3, N)), _adversarial(rng, (3, 3, N))
+    Ar, Br = np.abs(_adversarial(rng, (3, 3, N))) * 1e-3, np.abs(_adversarial(rng, (3, 3, N))) * 1e-3
+    A, B = mf._Ball(Am, Ar, ctx), mf._Ball(Bm, Br, ctx)
+    C = A @ B
+    D = A + B
+    for n in range(N):
+        if not ctx.ok[n]:
+            continue
+        for _ in range(3):
+            a = _point_in(Am[:, :, n], Ar[:, :, n], rng)
+            b = _point_in(Bm[:, :, n], Br[:, :, n], rng)
+            ex = _mm_exact(a, b)
+            for i in range(3):
+                for j in range(3):
+                    assert abs(ex[i, j] - F(C.m[i, j, n])) <= F(C.r[i, j, n])
+                    assert abs(a[i, j] + b[i, j] - F(D.m[i, j, n])) <= F(D.r[i, j, n])
+
+
+def _random_form(rng: np.random.Generator, ctx: mf.Ctx, shape: tuple[int, int], scale: float = 1.0) -> mf.BForm:
+    m = _adversarial(rng, shape + (10, ctx.N)) * scale
+    m[:, :, 4:] *= 0.1
+    rr = np.abs(_adversarial(rng, shape + (ctx.N,))) * 1e-4 * scale
+    return mf.BForm(m, rr, ctx)
+
+
+def _form_at(X: mf.BForm, n: int, dq: list[F]) -> np.ndarray:
+    """The exact polynomial part of box ``n``'s form at ``dq``."""
+    mono = [F(1), dq[0], dq[1], dq[2]] + [dq[k] * dq[m] for k, m in PAIRS]
+    r, c = X.shape
+    return np.array([[sum((F(X.m[i, j, t, n]) * mono[t] for t in range(10)), F(0)) for j in range(c)]
+                     for i in range(r)], dtype=object)
+
+
+def _members(X: mf.BForm, n: int, dq: list[F], rng: np.random.Generator) -> np.ndarray:
+    """An exact value the form allows at ``dq``: its polynomial plus a remainder inside ``rr``."""
+    t = rng.choice([-1, 1, 0], size=X.shape)
+    return _form_at(X, n, dq) + np.vectorize(F, otypes=[object])(t) * _frac(X.rr[:, :, n])
+
+
+def _assert_holds(Z: mf.BForm, n: int, dq: list[F], exact: np.ndarray) -> None:
+    poly = _form_at(Z, n, dq)
+    for i in range(Z.shape[0]):
+        for j in range(Z.shape[1]):
+            assert abs(exact[i, j] - poly[i, j]) <= F(Z.rr[i, j, n]), (i, j)
+
+
+def _dq_points(h: np.ndarray, n: int, rng: np.random.Generator) -> list[list[F]]:
+    pts = [[F(float(h[k, n])) * s[k] for k in range(3)] for s in np.ndindex(3, 3, 3)]
+    pts = [[p[k] - F(float(h[k, n])) for k in range(3)] for p in pts]  # −h, 0, +h on each axis
+    pts += [[F(float(v)) for v in rng.uniform(-1, 1, 3) * h[:, n]] for _ in range(4)]
+    return pts
+
+
+@pytest.mark.parametrize("seed", range(4), ids=lambda s: f"seed{s}")
+def test_form_operations_hold_exactly_at_points(seed):
+    """Sum, difference, scaling, constant and form products, entrywise products: the exact
+    result of the operands' members lies in the result form at every point of the box."""
+    rng = np.random.default_rng(10 + seed)
+    N = 2
+    h = rng.uniform(0.001, 0.05, (3, N))
+    ctx = mf.Ctx(h)
+    X, Y = _random_form(rng, ctx, (3, 3)), _random_form(rng, ctx, (3, 3))
+    s = _random_form(rng, ctx, (1, 1))
+    A = _adversarial(rng, (3, 3))
+    ops = {
+        "add": (X + Y, lambda x, y, sv: x + y),
+        "sub": (X - Y, lambda x, y, sv: x - y),
+        "scale": (X.scale(0.3), lambda x, y, sv: x * F(0.3)),
+        "const": (A @ X, lambda x, y, sv: _mm_exact(_frac(A), x)),
+        "rconst": (X @ A, lambda x, y, sv: _mm_exact(x, _frac(A))),
+        "matmul": (X @ Y, lambda x, y, sv: _mm_exact(x, y)),
+        "times": (s.times(X), lambda x, y, sv: sv[0, 0] * x),
+        "cminus": (1.0 - X, lambda x, y, sv: np.eye(3, dtype=int).astype(object) * F(1) - x),
+    }
+    for n in range(N):
+        if not ctx.ok[n]:
+            continue
+        for dq in _dq_points(h, n, rng)[::5]:
+            x, y, sv = _members(X, n, dq, rng), _members(Y, n, dq, rng), _members(s, n, dq, rng)
+            for name, (Z, f) in ops.items():
+                assert ctx.ok[n], name
+                _assert_holds(Z, n, dq, f(x, y, sv))
+
+
+def _inv_exact(A: np.ndarray) -> np.ndarray:
+    a, b, c, d, e, f_, g, h, i = A.reshape(-1)
+    det = a * (e * i - f_ * h) - b * (d * i - f_ * g) + c * (d * h - e * g)
+    adj = np.array([[e * i - f_ * h, c * h - b * i, b * f_ - c * e],
+                    [f_ * g - d * i, a * i - c * g, c * d - a * f_],
+                    [d * h - e * g, b * g - a * h, a * e - b * d]], dtype=object)
+    return adj / det
+
+
+@pytest.mark.parametrize("seed", range(4), ids=lambda s: f"seed{s}")
+def test_inverse_form_holds_exactly_at_points(seed):
+    rng = np.random.default_rng(20 + seed)
+    N = 3
+    h = rng.uniform(0.001, 0.03, (3, N))
+    ctx = mf.Ctx(h)
+    scale = rng.choice([1.0, 1e-8, 1e8, 1e-11], size=N)  # any magnitude up to BIG, well conditioned
+    m = rng.standard_normal((3, 3, 10, N)) * 0.3
+    m[:, :, 0] = np.eye(3)[:, :, None] + 0.2 * m[:, :, 0]
+    m *= scale
+    rr = np.full((3, 3, N), 1e-5) * scale
+    X = mf.BForm(m, rr, ctx)
+    Z = X.inv()
+    for n in range(N):
+        assert ctx.ok[n]
+        for dq in _dq_points(h, n, rng)[::4]:
+            _assert_holds(Z, n, dq, _inv_exact(_members(X, n, dq, rng)))
+
+
+def test_values_beyond_big_are_refused_not_bounded():
+    ctx = mf.Ctx(np.full((3, 2), 0.01))
+    m = np.zeros((3, 3, 10, 2))
+    m[:, :, 0, 0] = np.eye(3)
+    m[:, :, 0, 1] = np.eye(3) * 2.0**-600  # its inverse exceeds BIG
+    Z = mf.BForm(m, np.zeros((3, 3, 2)), ctx).inv()
+    assert ctx.ok.tolist() == [True, False]
+    assert np.all(Z.m[:, :, 0, 0] == np.eye(3))
+
+
+def test_sin_cos_forms_hold_at_points():
+    rng = np.random.default_rng(3)
+    N = 5
+    qc = np.array([rng.uniform(-3.2, 3.2, N), np.zeros(N) + 1e-300, np.full(N, 1e5)])
+    h = rng.uniform(0.001, 0.2, (3, N))
+    ctx = mf.Ctx(h)
+    q = mf.BForm.variables(qc, ctx)
+    for k in range(3):
+        s, c = q[k].sin_cos()
+        for n in range(N):
+            for dq in _dq_points(h, n, rng)[::3]:
+                x = arb(float(qc[k, n])) + arb(dq[k].numerator) / dq[k].denominator
+                sx, cx = x.sin_cos()
+                for form, val in ((s, sx), (c, cx)):
+                    poly = float(_form_at(form, n, dq)[0, 0])
+                    # the exact polynomial, rounded once, ± one ulp, must meet [val ± rr]
+                    ball = arb(poly, abs(poly) * 2.0**-51 + float(form.rr[0, 0, n]))
+                    assert ball.overlaps(val) and (ball - val).contains(0)
+
+
+# --------------------------------------------------------------------------- the chain
+@pytest.fixture(scope="module", params=["ur5", "panda", "puma560"])
+def arm(request):  # noqa: ANN001, ANN201
+    robot = {"ur5": ur5, "panda": panda, "puma560": puma560}[request.param]()
+    return robot, ChainEvaluator(chain_from_pinocchio(robot.model, robot.frame_id))
+
+
+def _boxes(robot, n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # noqa: ANN001
+    rng = np.random.default_rng(seed)
+    qc = robot.reference_q[:, None] + rng.uniform(-0.6, 0.6, (3, n))
+    hw = rng.uniform(0.002, 0.04, (3, n))
+    lo, hi = qc - hw, qc + hw
+    c = 0.5 * (lo + hi)
+    return lo, hi, c, mf.half_widths(lo, hi, c)
+
+
+def _reference(ev: ChainEvaluator, lo: np.ndarray, hi: np.ndarray, qc: np.ndarray) -> dict:
+    Q = [hull(float(lo[i]), float(hi[i])) for i in range(3)]
+    kin = ev.evaluate(QMat.variables([arb(float(v)) for v in qc], Q))
+    _Jinv, B, D = proof._operational(kin.J, kin.M, kin.dJ, kin.dM)
+    return {"J": kin.J.enclosure(), "B": B.enclosure(), "D": [d.enclosure() for d in D]}
+
+
+def _mats(e: dict) -> list[tuple[str, object]]:
+    return [("J", e["J"]), ("B", e["B"])] + [(f"D{i}", e["D"][i]) for i in range(3)]
+
+
+def test_batched_chain_encloses_pinocchio_values_at_points(arm):
+    robot, ev = arm
+    lo, hi, qc, h = _boxes(robot, 5, 1)
+    be = mf.BatchEnclosures(mf.forms_batch(ev, qc, h), qc, h)
+    rng = np.random.default_rng(2)
+    for n in range(qc.shape[1]):
+        assert be.good[n]
+        e = be.enclosure(n)
+        pts = [lo[:, n] + (hi[:, n] - lo[:, n]) * np.array(c) for c in np.ndindex(2, 2, 2)]
+        pts += [lo[:, n] + (hi[:, n] - lo[:, n]) * rng.random(3) for _ in range(4)]
+        for q in pts:
+            J, _Ji, B, dB, _ = robot._point_data(q)
+            ref = {"J": J, "B": B, "D0": dB[0], "D1": dB[1], "D2": dB[2]}
+            x = robot.fk(q)
+            for i in range(3):
+                assert be.position(n)[i].overlaps(arb(float(x[i]), SAMPLE_RTOL))
+            for name, E in _mats(e):
+                scale = max(1.0, float(np.abs(ref[name]).max()))
+                for a in range(3):
+                    for b in range(3):
+                        assert E[a, b].overlaps(arb(float(ref[name][a, b]), SAMPLE_RTOL * scale)), (name, a, b)
+
+
+def test_batched_chain_meets_the_arb_reference(arm):
+    """Overlap, the reference's midpoints inside, and width within WIDTH_RTOL of it."""
+    robot, ev = arm
+    lo, hi, qc, h = _boxes(robot, 4, 3)
+    be = mf.BatchEnclosures(mf.forms_batch(ev, qc, h), qc, h)
+    for n in range(qc.shape[1]):
+        got = dict(_mats(be.enclosure(n)))
+        ref = dict(_mats(_reference(ev, lo[:, n], hi[:, n], qc[:, n])))
+        for name in got:
+            A, R = got[name], ref[name]
+            for a in range(3):
+                for b in range(3):
+                    assert A[a, b].overlaps(R[a, b]), name
+                    assert A[a, b].contains(R[a, b].mid()), name
+                    ra, rb = float(A[a, b].rad()), float(R[a, b].rad())
+                    assert ra <= rb * (1 + WIDTH_RTOL) + 1e-12, (name, a, b, ra, rb)
+
+
+def test_vectorised_enclosures_are_the_scalar_ones(arm):
+    """A box in a batch gets exactly the enclosures it gets evaluated alone (batch of one)."""
+    robot, ev = arm
+    lo, hi, qc, h = _boxes(robot, 6, 4)
+    batch = mf.BatchEnclosures(mf.forms_batch(ev, qc, h), qc, h)
+    for n in range(qc.shape[1]):
+        one = mf.BatchEnclosures(mf.forms_batch(ev, qc[:, n:n + 1], h[:, n:n + 1]), qc[:, n:n + 1], h[:, n:n + 1])
+        A, B = dict(_mats(batch.enclosure(n))), dict(_mats(one.enclosure(0)))
+        for name in A:
+            for a in range(3):
+                for b in range(3):
+                    assert A[name][a, b] == B[name][a, b] or (
+                        A[name][a, b].mid() == B[name][a, b].mid() and A[name][a, b].rad() == B[name][a, b].rad()
+                    ), name
+
+
+def test_pencil_forms_convert_to_arb_forms_holding_points():
+    robot = ur5()
+    ev = ChainEvaluator(chain_from_pinocchio(robot.model, robot.frame_id))
+    lo, hi, qc, h = _boxes(robot, 2, 5)
+    be = mf.BatchEnclosures(mf.forms_batch(ev, qc, h), qc, h)
+    for n in range(2):
+        Jf, Mf = be.qmat("J", n), be.qmat("M", n)
+        JE, ME = Jf.enclosure(), Mf.enclosure()
+        for c in np.ndindex(2, 2, 2):
+            q = lo[:, n] + (hi[:, n] - lo[:, n]) * np.array(c)
+            J, M = robot.jacobian(q), robot.mass_matrix(q)
+            for a in range(3):
+                for b in range(3):
+                    assert JE[a, b].overlaps(arb(float(J[a, b]), SAMPLE_RTOL))
+                    assert ME[a, b].overlaps(arb(float(M[a, b]), SAMPLE_RTOL * max(1.0, float(np.abs(M).max()))))
+
+
+# --------------------------------------------------------------------------- the proof
+def test_batched_engine_brackets_samples_and_matches_the_reference():
+    robot = ur5()
+    c = np.array([0.4, 0.0, 0.15])
+    ws = Workspace(tuple(c - 0.01), tuple(c + 0.01), 0.05, "left_up")
+    sampled = compute_bounds(robot, ws, samples=64, show_progress=False)
+    res = {e: proof.proven_bounds(robot, ws, tol=0.05, sampled=sampled, time_limit=120, engine=e)
+           for e in ("batched", "arb")}
+    for p in res.values():
+        assert p.within_tol
+        assert p.lambda_min <= sampled.lambda_min * (1 + SAMPLE_RTOL)
+        assert p.lambda_max >= sampled.lambda_max * (1 - SAMPLE_RTOL)
+        assert p.phi >= sampled.phi * (1 - SAMPLE_RTOL)
+        assert 0.0 < p.sigma_min_J <= sampled.sigma_min_J * (1 + SAMPLE_RTOL)
+    a, b = res["batched"], res["arb"]
+    for q in ("lambda_min", "lambda_max", "phi"):
+        assert abs(getattr(a, q) - getattr(b, q)) <= 0.05 * abs(getattr(b, q)), q
+
+
+def test_engine_is_validated_and_the_point_model_ignores_it():
+    from lyapforce.errors import SpecError
+    from lyapforce.plant.robots import PointRobot
+
+    ws = Workspace((0.3, -0.1, 0.1), (0.5, 0.1, 0.2), 0.05, "single")
+    with pytest.raises(SpecError, match="engine"):
+        proof.proven_bounds(PointRobot(), ws, engine="fast")
+    p = proof.proven_bounds(PointRobot(), dataclasses.replace(ws), engine="batched", time_limit=30)
+    assert p.lambda_min > 0
+
+
+# --------------------------------------------------------------------------- batched eigenvalue and Φ bounds
+def _sym(rng: np.random.Generator, M: int, scale: float) -> np.ndarray:
+    A = rng.standard_normal((3, 3, M)) * scale
+    return 0.5 * (A + A.transpose(1, 0, 2))
+
+
+@pytest.mark.parametrize("scale", [1.0, 1e-7, 1e6], ids=["unit", "tiny", "huge"])
+def test_batched_mean_value_eigenvalue_bounds_hold_for_members(scale):
+    """Every symmetric member ``C' + Σ G_n' s_n`` of the mean-value set has its eigenvalues in [lo, hi]."""
+    rng = np.random.default_rng(5)
+    M = 40
+    Cm = _sym(rng, M, scale) + np.eye(3)[:, :, None] * 5 * scale
+    Cr = np.abs(_sym(rng, M, scale)) * 1e-3
+    Gs = [(_sym(rng, M, scale), np.abs(_sym(rng, M, scale)) * 1e-3) for _ in range(3)]
+    steps = [(0.0, 0.02), (0.001, 0.01), (0.0, 0.03)]
+    # a box holding the whole mean-value set (so the intersection cuts nothing wrongly)
+    Bm = Cm.copy()
+    Br = Cr + sum((np.abs(g) + gr) * (abs(sm) + sr) for (g, gr), (sm, sr) in zip(Gs, steps, strict=True)) * 1.01
+    Bm = Bm + sum(g * sm for (g, _), (sm, _) in zip(Gs, steps, strict=True))
+    lo, hi = mf.eig_bounds_mv_many((Bm, Br), (Cm, Cr), Gs, steps)
+    assert np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))
+    for _ in range(30):
+        t = rng.uniform(-1, 1, (3, 3, M))
+        t = 0.5 * (t + t.transpose(1, 0, 2))
+        A = Cm + t * Cr
+        for (g, gr), (sm, sr) in zip(Gs, steps, strict=True):
+            u = rng.uniform(-1, 1, (3, 3, M))
+            u = 0.5 * (u + u.transpose(1, 0, 2))
+            A = A + (g + u * gr) * (sm + rng.uniform(-1, 1, M) * sr)
+        w = np.linalg.eigvalsh(np.moveaxis(A, -1, 0))
+        slack = 1e-12 * scale * 10
+        assert np.all(w[:, 0] >= lo - slack) and np.all(w[:, -1] <= hi + slack)
+    # tight to first order: the width of [lo, hi] beyond the centre's spread is of the size of the radii
+    wc = np.linalg.eigvalsh(np.moveaxis(Cm, -1, 0))
+    assert np.all(wc[:, 0] - lo <= 0.2 * scale * 10) and np.all(hi - wc[:, -1] <= 0.2 * scale * 10)
+
+
+def test_batched_phi_covering_bounds_pinocchio_phi_and_matches_the_arb_covering():
+    from lyapforce.plant.bounds import phi_unit
+    from lyapforce.plant.intervals import _phi_frobenius, _phi_ub
+
+    robot = ur5()
+    ev = ChainEvaluator(chain_from_pinocchio(robot.model, robot.frame_id))
+    rng = np.random.default_rng(8)
+    N = 4
+    qc = robot.reference_q[:, None] + rng.uniform(-0.3, 0.3, (3, N))
+    hw = rng.uniform(0.002, 0.008, (3, N))
+    lo, hi = qc - hw, qc + hw
+    h = mf.half_widths(lo, hi, qc)
+    be = mf.BatchEnclosures(mf.forms_batch(ev, qc, h), qc, h)
+    for n in range(N):
+        e = be.enclosure(n)
+        D, mv = e["D"], e["D_mv"]
+        Dm = np.array([[[float(D[i][a, b].mid()) for b in range(3)] for a in range(3)] for i in range(3)])
+        guide = float(phi_unit(Dm)[0][0])
+        pts = [lo[:, n] + (hi[:, n] - lo[:, n]) * np.array(c) for c in np.ndindex(2, 2, 2)]
+        sampled = max(float(phi_unit(robot._point_data(q)[3])[0][0]) for q in pts)
+        for tgt in (1.02 * guide, 1.05 * guide):
+            fast = _phi_ub(D, tgt, guide, mv, batched=True)
+            ref = _phi_ub(D, tgt, guide, mv)
+            assert fast >= sampled * (1 - SAMPLE_RTOL) and ref >= sampled * (1 - SAMPLE_RTOL)
+            assert fast <= _phi_frobenius(D)
+            assert fast <= ref * 1.05  # as tight as the arb covering, within a few per cent
