@@ -421,3 +421,50 @@ def test_batched_phi_covering_bounds_pinocchio_phi_and_matches_the_arb_covering(
             assert fast >= sampled * (1 - SAMPLE_RTOL) and ref >= sampled * (1 - SAMPLE_RTOL)
             assert fast <= _phi_frobenius(D)
             assert fast <= ref * 1.05  # as tight as the arb covering, within a few per cent
+
+
+@pytest.mark.parametrize("scale", [1.0, 1e-7, 1e6], ids=["unit", "tiny", "huge"])
+def test_batched_weyl_bounds_hold_for_symmetric_members(scale):
+    rng = np.random.default_rng(6)
+    M = 40
+    Am = rng.standard_normal((3, 3, M)) * scale  # not symmetric: the members are the symmetric ones
+    Ar = np.abs(rng.standard_normal((3, 3, M))) * scale * 0.05 + np.abs(Am - Am.transpose(1, 0, 2))
+    lo, hi = mf.weyl_bounds_many(Am, Ar)
+    S = 0.5 * (Am + Am.transpose(1, 0, 2))
+    for _ in range(30):
+        t = rng.uniform(-1, 1, (3, 3, M))
+        t = 0.5 * (t + t.transpose(1, 0, 2))
+        A = S + t * np.minimum(Ar, Ar.transpose(1, 0, 2)) * 0.999
+        w = np.linalg.eigvalsh(np.moveaxis(A, -1, 0))
+        assert np.all(w[:, 0] >= lo - 1e-12 * scale * 10) and np.all(w[:, -1] <= hi + 1e-12 * scale * 10)
+
+
+def test_batched_pencil_test_proves_only_true_bounds():
+    """Whatever the batched pencil test proves (``λ_min(B) > μ``, ``λ_max(B) < μ``) holds at
+    points of the box, and the sharpened bounds bracket the eigenvalues of B there."""
+    robot = ur5()
+    ev = ChainEvaluator(chain_from_pinocchio(robot.model, robot.frame_id))
+    lo, hi, qc, h = _boxes(robot, 6, 7)
+    be = mf.BatchEnclosures(mf.forms_batch(ev, qc, h), qc, h)
+    N = qc.shape[1]
+    lam_lo, lam_hi = be.lambda_bounds()
+    samples = []
+    for n in range(N):
+        pts = [lo[:, n] + (hi[:, n] - lo[:, n]) * np.array(c) for c in np.ndindex(2, 2, 2)]
+        w = np.array([np.linalg.eigvalsh(robot._point_data(q)[2]) for q in pts])
+        samples.append((w[:, 0].min(), w[:, -1].max()))
+        assert lam_lo[n] <= w[:, 0].min() * (1 + SAMPLE_RTOL) and lam_hi[n] >= w[:, -1].max() * (1 - SAMPLE_RTOL)
+    smin = np.array([a for a, _ in samples])
+    smax = np.array([b for _, b in samples])
+    JtJ = be.out["J"].T() @ be.out["J"]
+    for frac in (0.5, 0.9, 0.99, 1.0, 1.01, 1.1):
+        idx = np.arange(N)
+        pos_lo = mf.pencil_positive_many(be.out["M"], JtJ, idx, smin * frac, np.ones(N))
+        pos_hi = mf.pencil_positive_many(be.out["M"], JtJ, idx, smax / frac, -np.ones(N))
+        assert not np.any(pos_lo & (smin * frac >= smin)), frac  # never proves λ_min > μ ≥ a sampled λ
+        assert not np.any(pos_hi & (smax / frac <= smax)), frac
+    assert np.all(mf.pencil_positive_many(be.out["M"], JtJ, np.arange(N), smin * 0.5, np.ones(N)))
+    targets = (float(smin.min()) * 0.95, float(smax.max()) * 1.05)
+    a, b = be.sharpen_pencil(list(range(N)), lam_lo, lam_hi, targets)
+    assert np.all(a >= lam_lo) and np.all(b <= lam_hi)
+    assert np.all(a <= smin * (1 + SAMPLE_RTOL)) and np.all(b >= smax * (1 - SAMPLE_RTOL))

@@ -59,8 +59,8 @@ a box where some value is larger, or not finite, is reported as not enclosed).
    entrywise. The inverse's coefficients (those of :meth:`lyapforce.plant.intervals.QMat.inv`)
    are computed in ball arithmetic with that ball and folded into ``ρ``; its remainder term
    ``E³(I + E)^{-1} Y`` is bounded by ``|E|³ (I + |E| + e²/(1 − e)) |Y|`` for
-   ``‖E‖_∞ ≤ e < 3/4`` (``(I + E)^{-1} = I − E + E²(I + E)^{-1}``, the last term at most
-   ``e²/(1 − e)`` entrywise). A box failing ``r ≤ 1/2`` or ``e < 3/4`` is
+   ``‖E‖_∞ ≤ e < 1`` (``(I + E)^{-1} = I − E + E²(I + E)^{-1}``, the last term at most
+   ``e²/(1 − e)`` entrywise). A box failing ``r ≤ 1/2`` or ``e < 1`` is
    reported as not enclosed (as ``arb``'s inverse raising ``ZeroDivisionError``).
 
 Exact operations need no bound: negation, transposition, selecting or zeroing rows and
@@ -84,6 +84,7 @@ from flint import arb, arb_mat
 
 __all__ = [
     "BForm", "BatchEnclosures", "forms_batch", "up_bound", "eig_bounds_mv_many", "phi_covering", "mr_of",
+    "pencil_positive_many", "weyl_bounds_many",
     "U", "G", "K_OPS", "N_DOT", "BIG",
 ]
 
@@ -211,11 +212,12 @@ class BForm:
     ctx : Ctx
     """
 
-    __slots__ = ("m", "rr", "ctx")
+    __slots__ = ("m", "rr", "ctx", "_abs")
     __array_ufunc__ = None  # ``ndarray @ form`` and ``ndarray - form`` defer to the form
 
     def __init__(self, m: np.ndarray, rr: np.ndarray, ctx: Ctx) -> None:
         self.m, self.rr, self.ctx = m, rr, ctx
+        self._abs = None
 
     # -- construction
     @staticmethod
@@ -335,6 +337,11 @@ class BForm:
     def _abs_parts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(|c|, Σ|L_k| h_k, |Σ_k P_kk h_k²/2| + Σ_k |P_kk| h_k²/2 + Σ_{k<n} |P_kn| h_k h_n)``: bounds of
         the parts' absolute values over the box (rounded to nearest; the callers round up)."""
+        if self._abs is None:
+            self._abs = self._abs_parts_of()
+        return self._abs
+
+    def _abs_parts_of(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         a = np.abs(self.m)
         ctx = self.ctx
         lin = np.einsum("rcjn,jn->rcn", a[:, :, 1:4], ctx.mb[1:4])
@@ -425,8 +432,8 @@ class BForm:
         Sa = _up(qX + self.rr)  # |S| ≤ quadratic part + remainder (as absolute bounds)
         Ea = _up(_mm(Za, _up(La + Sa)))
         e = _up(Ea.sum(axis=1).max(axis=0))
-        ctx.ok &= e < 0.75
-        e_safe = np.where(e < 0.75, e, 0.0)
+        ctx.ok &= e < 1.0
+        e_safe = np.where(e < 1.0, e, 0.0)
         # (I + E)^{-1} = I − E + E²(I + E)^{-1}, ‖E²(I + E)^{-1}‖_∞ ≤ e²/(1 − e): entrywise
         # |(I + E)^{-1}| ≤ I + |E| + e²/(1 − e)
         f = _up(e_safe * e_safe / (1.0 - e_safe))
@@ -621,6 +628,8 @@ class BatchEnclosures:
 
     def __init__(self, out: dict, qc: np.ndarray, h: np.ndarray) -> None:
         self.out = out
+        self._jtj = None
+        self._lam = None
         self.ctx = out["ctx"]
         self.qc, self.h = qc, h
         pm, pr = out["p"].enclosure_parts()
@@ -663,6 +672,80 @@ class BatchEnclosures:
             "D_mv": (tuple(self._mat(mv, n) for _, mv in self.Dparts),
                      tuple(self._slopes(F, n) for F in out["D"]), st),
         }
+
+    def lambda_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo, hi)`` (N,): bounds of the eigenvalues of ``B`` over every box of the batch, the
+        better of :func:`eig_bounds_mv_many` on its mean-value set (``C + Σ_k L_k dq_k``) met with
+        its enclosure and :func:`weyl_bounds_many` on the enclosure (as
+        :func:`lyapforce.plant.intervals._eig_bounds_mv` with ``direct=True``).
+
+        Returns
+        -------
+        tuple of ndarray
+        """
+        if self._lam is None:
+            F = self.out["B"]
+            (box, cen) = self.parts["B"]
+            sl = []
+            for k in range(3):
+                gm = F.m[:, :, 1 + k] * self.ctx.h[k]  # L_k dq_k = (L_k h_k) t, t ∈ [−1, 1]
+                sl.append((gm, _up(U * np.abs(gm))))
+            lo, hi = eig_bounds_mv_many(box, cen, sl, [(0.0, 1.0)] * 3)
+            dlo, dhi = weyl_bounds_many(*box)
+            self._lam = np.maximum(lo, dlo), np.minimum(hi, dhi)
+        return self._lam
+
+    def sharpen_pencil(
+        self, ns: Sequence[int], lam_lo: np.ndarray, lam_hi: np.ndarray, targets: tuple[float, float],
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`lyapforce.plant.intervals._pencil_bounds` for the boxes ``ns`` of the batch at once.
+
+        The same steps — the target first if it lies between the bound and the centre's
+        eigenvalue, then bisection, three tests a side — each round's tests of every box
+        proved together by :func:`pencil_positive_many`.
+
+        Parameters
+        ----------
+        ns : sequence of int
+            Boxes of the batch.
+        lam_lo, lam_hi : ndarray
+            Their proven bounds so far, kg.
+        targets : (float, float)
+            The values of λ_m and λ_M the search needs, kg.
+
+        Returns
+        -------
+        tuple of ndarray
+            The sharpened ``(lam_lo, lam_hi)``.
+        """
+        if self._jtj is None:
+            J = self.out["J"]
+            self._jtj = J.T() @ J
+        idx = np.asarray(ns, dtype=int)
+        Bm = self.parts["B"][1][0][:, :, idx]  # midpoints of the mean-value centre
+        S = 0.5 * (Bm + Bm.transpose(1, 0, 2))
+        S = np.where(np.isfinite(S), S, 0.0)
+        w = np.linalg.eigvalsh(np.moveaxis(S, -1, 0))
+        out = []
+        for bound, est, target, sign in ((np.asarray(lam_lo, float), w[:, 0], targets[0], 1.0),
+                                         (np.asarray(lam_hi, float), w[:, -1], targets[1], -1.0)):
+            active = (sign * (est - bound) > 0) & ~(sign * (bound - target) >= 0)
+            good, bad = bound.copy(), est.copy()
+            between = (sign * (target - bound) > 0) & (sign * (est - target) > 0)
+            mu = np.where(between, target, 0.5 * (bound + est))
+            for _ in range(3):
+                sel = np.flatnonzero(active)
+                if len(sel) == 0:
+                    break
+                pos = pencil_positive_many(self.out["M"], self._jtj, idx[sel], mu[sel], np.full(len(sel), sign))
+                g = good[sel]
+                b = bad[sel]
+                g = np.where(pos, mu[sel], g)
+                b = np.where(pos, b, mu[sel])
+                good[sel], bad[sel] = g, b
+                mu[sel] = 0.5 * (g + b)
+            out.append(np.where(active, good, bound))
+        return out[0], out[1]
 
     def qmat(self, name: str, n: int):  # noqa: ANN201 - QMat
         """Form ``name`` (``"J"``, ``"M"``, ...) of box ``n`` as an arb :class:`~lyapforce.plant.intervals.QMat`."""
@@ -853,6 +936,37 @@ def eig_bounds_mv_many(
     return lo, hi
 
 
+def weyl_bounds_many(Am: np.ndarray, Ar: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Weyl's bounds ``λ(S) ∓ ‖R‖₂`` for every symmetric matrix in the balls ``(Am, Ar)`` (3, 3, M).
+
+    ``S`` is the float symmetric part of the midpoints and ``R_ij ≥ |A'_ij − S_ij|`` for every
+    symmetric member (each of the entries ``(i, j)``, ``(j, i)`` holds ``A'_ij``);
+    ``‖R‖₂ ≤ min(‖R‖_F, max row sum)``. The eigenvalues of the float ``S`` are bounded by
+    :func:`eig_bounds_mv_many` (rotated into its float eigenvectors: tight to rounding), as
+    :func:`lyapforce.plant.intervals._eig_bounds` proves them by Sylvester's criterion.
+
+    Parameters
+    ----------
+    Am, Ar : ndarray (3, 3, M)
+        Midpoints and radii.
+
+    Returns
+    -------
+    tuple of ndarray
+        ``(lo, hi)`` (M,).
+    """
+    S = 0.5 * (Am + Am.transpose(1, 0, 2))
+    d1 = _up(_upn(np.abs(Am - S)) + Ar)
+    d2 = _up(_upn(np.abs(Am.transpose(1, 0, 2) - S)) + Ar.transpose(1, 0, 2))
+    R = np.minimum(d1, d2)
+    fro = _upn(np.sqrt(_up(np.sum(R * R, axis=(0, 1)))))
+    row = _up(np.max(np.sum(R, axis=1), axis=0))
+    r = np.minimum(fro, row)
+    z = np.zeros_like(S)
+    slo, shi = eig_bounds_mv_many((S, z), (S, z), [], [])
+    return _dn(slo - r), _upn(shi + r)
+
+
 def phi_covering(
     D: tuple[np.ndarray, np.ndarray], centres: tuple[np.ndarray, np.ndarray],
     slopes: tuple[np.ndarray, np.ndarray], steps: Sequence[tuple[float, float]],
@@ -927,3 +1041,50 @@ def _cell_bounds(cells: np.ndarray, D: tuple, centres: tuple, slopes: tuple, ste
     den = _dn(norm_c * cos_delta)
     out = np.where(cos_delta > 0, _upn(norm / np.where(den > 0, den, 1.0)), np.inf)
     return np.where(np.isfinite(out) & (den > 0), out, np.inf)
+
+
+# --------------------------------------------------------------------------- the pencil test, batched
+def pencil_positive_many(Mf: BForm, JtJ: BForm, idx: np.ndarray, mu: np.ndarray, sign: np.ndarray) -> np.ndarray:
+    """Whether ``sign (B_Q − μ JᵀJ) ≻ 0`` is proved over box ``idx[p]``, for each p (bool (P,)).
+
+    The forms ``A = sign (B_Q − μ JᵀJ)`` (coefficients rounded to nearest, their errors
+    ``G (|B_Q| + |μ| |JᵀJ|)`` folded into the remainder with ``|μ| ρ_{JᵀJ}``) of the selected
+    boxes, their eigenvalues bounded below by :func:`eig_bounds_mv_many` on the mean-value set
+    ``C + Σ_k L_k dq_k`` met with the enclosure: the batched form of the inverse-free test of
+    :func:`lyapforce.plant.intervals._pencil_bounds` (``λ_min(B) > μ`` iff
+    ``B_Q − μ JᵀJ ≻ 0``, by Sylvester's law of inertia).
+
+    Parameters
+    ----------
+    Mf, JtJ : BForm
+        ``B_Q`` and ``JᵀJ`` over the batch's boxes.
+    idx : ndarray of int (P,)
+        The box of each test.
+    mu : ndarray (P,)
+        The value tested, kg.
+    sign : ndarray (P,)
+        +1 (``λ_min > μ``) or −1 (``λ_max < μ``).
+
+    Returns
+    -------
+    ndarray of bool (P,)
+    """
+    ctx = Mf.ctx
+    sub = Ctx(ctx.h[:, idx])
+    mm, jm = Mf.m[..., idx], JtJ.m[..., idx]
+    m = sign * (mm - mu * jm)
+    err = G * (np.abs(mm) + np.abs(mu) * np.abs(jm))
+    A = BForm(m, _up(Mf.rr[..., idx] + np.abs(mu) * JtJ.rr[..., idx]), sub)._with_error(
+        m, _up(Mf.rr[..., idx] + np.abs(mu) * JtJ.rr[..., idx]), err)
+    ok = ctx.ok[idx] & sub.ok
+    box = A.enclosure_parts()
+    cen = A.enclosure_parts(mv=True)
+    slopes = [(A.m[:, :, 1 + k], np.zeros_like(A.m[:, :, 0])) for k in range(3)]
+    # the steps dq_k ∈ [−h_k, h_k] differ by box: scale the slopes instead (exact: G_k h_k ⊆ ball)
+    sl = []
+    for k in range(3):
+        g = slopes[k][0]
+        gm = g * sub.h[k]
+        sl.append((gm, _up(U * np.abs(gm))))
+    lo, _hi = eig_bounds_mv_many(box, cen, sl, [(0.0, 1.0)] * 3)
+    return ok & (lo > 0.0)

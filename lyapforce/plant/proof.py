@@ -1189,13 +1189,32 @@ def _evaluate_many(s: _Search, boxes: Sequence[_Box]) -> list[bool]:
     many = getattr(s.plant, "enclose_many", None)
     encs = (many([(b.lo, b.hi) for b in keep]) if many is not None
             else [s.plant.enclose(b.lo, b.hi) for b in keep])
-    ok = {id(b): _bound_box(s, b, enc) for b, enc in zip(keep, encs, strict=True)}
+    ok: dict[int, bool] = {}
+    pending = []
+    for b, enc in zip(keep, encs, strict=True):
+        first = _bound_box_first(s, b, enc)
+        if first is None:
+            pending.append(b)
+        else:
+            ok[id(b)] = first
+    _pencil_many(s, pending)
+    for b in pending:
+        ok[id(b)] = _bound_box_rest(s, b)
     return [ok.get(id(b), False) for b in boxes]
 
 
 def _bound_box(s: _Search, b: _Box, enc: _Enclosure | str | None) -> bool:
     """The bounds of one box from its enclosure; False when it certainly misses the workspace."""
-    att, tol = s.att, s.tol
+    first = _bound_box_first(s, b, enc)
+    if first is not None:
+        return first
+    _pencil_many(s, [b])
+    return _bound_box_rest(s, b)
+
+
+def _bound_box_first(s: _Search, b: _Box, enc: _Enclosure | str | None) -> bool | None:
+    """The first bounds of a box (λ from B, σ_min(J)): False (misses W), True (finished), or
+    None when the pencil test (:func:`_pencil_many`) and :func:`_bound_box_rest` follow."""
     if isinstance(enc, str):
         return False
     b.enc = enc
@@ -1203,18 +1222,51 @@ def _bound_box(s: _Search, b: _Box, enc: _Enclosure | str | None) -> bool:
     if enc is None:
         _sigma_check(s, b)
         return True
-    if enc.B_mv is not None:
+    if isinstance(enc.pencil, _LazyPencil):
+        # the batch's mean-value bounds, all boxes at once (the pencil test sharpens them next)
+        lo, hi = enc.pencil.be.lambda_bounds()
+        b.lam_min, b.lam_max = float(lo[enc.pencil.n]), float(hi[enc.pencil.n])
+    elif enc.B_mv is not None:
         b.lam_min, b.lam_max = _eig_bounds_mv(enc.B, *enc.B_mv)
     else:
         b.lam_min, b.lam_max = _eig_bounds(enc.B)
     b.sigma = _sigma_min_lb_mv(enc.J, *enc.J_mv) if enc.J_mv is not None else _sigma_min_lb(enc.J)
     _sigma_check(s, b)
-    # The sharper (costlier) bounds only where they can finish the box: a box whose
-    # σ_min(J) is not proved positive, or whose λ bounds stay outside the tolerance, is
-    # split anyway, and keeps the direct bounds (valid, only looser).
-    if b.sigma > 0.0 and enc.pencil is not None and enc.B_mv is not None:
-        targets = (att.lam_min * (1.0 - tol), att.lam_max * (1.0 + tol))
-        b.lam_min, b.lam_max = _pencil_bounds(enc.pencil, b.lam_min, b.lam_max, enc.B_mv[0], targets)
+    return None
+
+
+def _pencil_many(s: _Search, boxes: Sequence[_Box]) -> None:
+    """Sharpen λ of the boxes by the inverse-free pencil test (:func:`~lyapforce.plant.intervals._pencil_bounds`).
+
+    The sharper (costlier) bounds only where they can finish the box: a box whose σ_min(J) is
+    not proved positive is split anyway, and keeps the direct bounds (valid, only looser).
+    Boxes of one batch of the batched engine are tested together
+    (:meth:`lyapforce.plant.mrforms.BatchEnclosures.sharpen_pencil`).
+    """
+    att, tol = s.att, s.tol
+    targets = (att.lam_min * (1.0 - tol), att.lam_max * (1.0 + tol))
+    groups: dict[int, list[_Box]] = {}
+    for b in boxes:
+        enc = b.enc
+        if not (b.sigma > 0.0 and enc.pencil is not None and enc.B_mv is not None):
+            continue
+        if isinstance(enc.pencil, _LazyPencil):
+            groups.setdefault(id(enc.pencil.be), []).append(b)
+        else:
+            b.lam_min, b.lam_max = _pencil_bounds(enc.pencil, b.lam_min, b.lam_max, enc.B_mv[0], targets)
+    for group in groups.values():
+        be = group[0].enc.pencil.be
+        lo, hi = be.sharpen_pencil([b.enc.pencil.n for b in group], np.array([b.lam_min for b in group]),
+                                   np.array([b.lam_max for b in group]), targets)
+        for b, a, c in zip(group, lo.tolist(), hi.tolist(), strict=True):
+            # never looser than the direct bounds (the batched test only proves, or keeps them)
+            b.lam_min, b.lam_max = max(b.lam_min, a), min(b.lam_max, c)
+
+
+def _bound_box_rest(s: _Search, b: _Box) -> bool:
+    """Φ of a box after its λ and σ bounds (:func:`_bound_box_first`, :func:`_pencil_many`)."""
+    att, tol = s.att, s.tol
+    enc = b.enc
     b.phi = _phi_frobenius(enc.D)
     if b.phi > att.phi:
         _attain_phi(s, b)
