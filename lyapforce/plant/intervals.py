@@ -1386,20 +1386,22 @@ def _phi_ub(
         # the same covering, its cells bounded in batches in midpoint-radius arithmetic
         from lyapforce.plant import mrforms
 
-        cen, sl, st = mv
-        Dmr = [mrforms.mr_of(d) for d in D]
-        Cmr = [mrforms.mr_of(d) for d in cen]
-        Smr = [[mrforms.mr_of(g) for g in row] for row in sl]
-        steps = []
-        for x in st:
-            xm = float(x.mid())
-            steps.append((xm, up(abs(x - xm))))
-        b = mrforms.phi_covering(
-            (np.array([m for m, _ in Dmr]), np.array([r for _, r in Dmr])),
-            (np.array([m for m, _ in Cmr]), np.array([r for _, r in Cmr])),
-            (np.array([[m for m, _ in row] for row in Smr]), np.array([[r for _, r in row] for row in Smr])),
-            steps, target, _PHI_CELLS,
-        )
+        arrays = getattr(mv, "numpy", None)
+        if arrays is not None:  # the batched engine's own float arrays (no conversion)
+            Dnp, Cnp, Snp, steps = arrays()
+        else:
+            cen, sl, st = mv
+            Dmr = [mrforms.mr_of(d) for d in D]
+            Cmr = [mrforms.mr_of(d) for d in cen]
+            Smr = [[mrforms.mr_of(g) for g in row] for row in sl]
+            steps = []
+            for x in st:
+                xm = float(x.mid())
+                steps.append((xm, up(abs(x - xm))))
+            Dnp = (np.array([m for m, _ in Dmr]), np.array([r for _, r in Dmr]))
+            Cnp = (np.array([m for m, _ in Cmr]), np.array([r for _, r in Cmr]))
+            Snp = (np.array([[m for m, _ in row] for row in Smr]), np.array([[r for _, r in row] for row in Smr]))
+        b = mrforms.phi_covering(Dnp, Cnp, Snp, steps, target, _PHI_CELLS)
         return min(coarse, b)
 
     def cell_bound(face: int, u0: float, u1: float, v0: float, v1: float) -> float:

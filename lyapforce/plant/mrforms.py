@@ -288,11 +288,20 @@ class BForm:
         return BForm(m, rr, ctx)
 
     # -- rounded operations
-    def _with_error(self, m: np.ndarray, rr: np.ndarray, err: np.ndarray) -> BForm:
-        """The form with coefficients ``m`` whose rounding errors are at most ``err``."""
-        rr = _up(rr + _fold(err, self.ctx))
+    def _with_error(self, m: np.ndarray, rr: np.ndarray, err: np.ndarray | None = None,
+                    folded: np.ndarray | None = None) -> BForm:
+        """The form with coefficients ``m`` whose rounding errors are at most ``err`` (per
+        coefficient), or contribute at most ``folded`` to the remainder (``Σ_q err_q mb_q``)."""
+        extra = _fold(err, self.ctx) if err is not None else folded
+        rr = _up(rr + extra)
         self.ctx.check(m, rr)
         return BForm(m, rr, self.ctx)
+
+    def _weighted_abs(self) -> np.ndarray:
+        """``Σ_q |X_q| mb_q`` (r, c, N): the coefficients' absolute values weighted by their monomials' bounds."""
+        c, lin, _ = self._abs_parts()
+        a = np.abs(self.m[:, :, 4:])
+        return c + lin + np.einsum("rcjn,jn->rcn", a, self.ctx.mb[4:])
 
     def __add__(self, o: BForm | np.ndarray) -> BForm:
         if isinstance(o, BForm):
@@ -319,15 +328,16 @@ class BForm:
         """``A X`` for an exact float matrix ``A``."""
         A = np.asarray(A, dtype=float)
         m = np.einsum("ik,kjqn->ijqn", A, self.m)
-        err = G * np.einsum("ik,kjqn->ijqn", np.abs(A), np.abs(self.m))
-        return self._with_error(m, np.einsum("ik,kjn->ijn", np.abs(A), self.rr), err)
+        # err_q ≤ G |A| |X_q| for each coefficient q, so Σ_q err_q mb_q ≤ G |A| (Σ_q |X_q| mb_q)
+        folded = G * np.einsum("ik,kjn->ijn", np.abs(A), self._weighted_abs())
+        return self._with_error(m, np.einsum("ik,kjn->ijn", np.abs(A), self.rr), folded=folded)
 
     def __matmul__(self, o: BForm | np.ndarray) -> BForm:
         if not isinstance(o, BForm):
             A = np.asarray(o, dtype=float)
             m = np.einsum("ikqn,kj->ijqn", self.m, A)
-            err = G * np.einsum("ikqn,kj->ijqn", np.abs(self.m), np.abs(A))
-            return self._with_error(m, np.einsum("ikn,kj->ijn", self.rr, np.abs(A)), err)
+            folded = G * np.einsum("ikn,kj->ijn", self._weighted_abs(), np.abs(A))
+            return self._with_error(m, np.einsum("ikn,kj->ijn", self.rr, np.abs(A)), folded=folded)
         return self._product(o, True)
 
     def times(self, o: BForm) -> BForm:
@@ -357,14 +367,19 @@ class BForm:
         X, Y = self.m, o.m
         A, B = X[:, :, _PI], Y[:, :, _PJ]
         P = _mm_gen(A, B, matmul)
-        Pa = _mm_gen(np.abs(A), np.abs(B), matmul)
         m = np.add.reduceat(P, _PSTART, axis=2)
-        err = G * np.add.reduceat(Pa, _PSTART, axis=2)
+        # Rounding: coefficient q is a sum of at most 12 products (4 pairs of 3-term dot
+        # products), so err_q ≤ G Σ_{(i,j) → q} |X_i||Y_j| mb-weighted; summed over q with the
+        # monomial bounds, Σ_q err_q mb_q ≤ G (Σ_i |X_i| mb_i)(Σ_j |Y_j| mb_j), as mb_q ≤ mb_i mb_j
+        # for the monomial q = i·j of every pair, up to the upward rounding of mb_q (a factor
+        # 1 + 205u, far inside G = 130u against the γ_12 ≤ 13u needed).
+        wX, wY = self._weighted_abs(), o._weighted_abs()
+        folded = G * _mm_gen(wX, wY, matmul)
         cX, lX, qX = self._abs_parts()
         cY, lY, qY = o._abs_parts()
         high = _mm_gen(lX, qY, matmul) + _mm_gen(qX, lY + qY, matmul)
         rem = _mm_gen(cX + lX + qX, o.rr, matmul) + _mm_gen(self.rr, cY + lY + qY + o.rr, matmul)
-        return self._with_error(m, high + rem, err)
+        return self._with_error(m, high + rem, folded=folded)
 
     # -- scalar functions
     def sin_cos(self) -> tuple[BForm, BForm]:
@@ -615,6 +630,27 @@ def _arb_matrix(mid: np.ndarray, rad: np.ndarray | None) -> arb_mat:
                     zip(mid.tolist(), rad.tolist(), strict=True)])
 
 
+class _LazyMV:
+    """A mean-value triple ``(centre, slopes, steps)`` built in arb when first unpacked;
+    ``numpy()`` gives the same as float arrays (midpoint-radius) without conversion."""
+
+    __slots__ = ("_make", "_value", "numpy")
+
+    def __init__(self, make, numpy=None) -> None:  # noqa: ANN001
+        self._make, self._value, self.numpy = make, None, numpy
+
+    def _get(self) -> tuple:
+        if self._value is None:
+            self._value = self._make()
+        return self._value
+
+    def __iter__(self):  # noqa: ANN204
+        return iter(self._get())
+
+    def __getitem__(self, i: int):  # noqa: ANN204
+        return self._get()[i]
+
+
 class BatchEnclosures:
     """The per-box ``arb`` objects the proof's enclosure tests take, from :func:`forms_batch`.
 
@@ -667,11 +703,22 @@ class BatchEnclosures:
         return {
             "B": self._mat(Be, n), "J": self._mat(Je, n),
             "D": tuple(self._mat(e, n) for e, _ in self.Dparts),
-            "B_mv": (self._mat(Bmv, n), self._slopes(out["B"], n), st),
+            "B_mv": _LazyMV(lambda: (self._mat(Bmv, n), self._slopes(out["B"], n), st)),
             "J_mv": (self._mat(Jmv, n), self._slopes(out["J"], n), st),
-            "D_mv": (tuple(self._mat(mv, n) for _, mv in self.Dparts),
-                     tuple(self._slopes(F, n) for F in out["D"]), st),
+            "D_mv": _LazyMV(lambda: (tuple(self._mat(mv, n) for _, mv in self.Dparts),
+                                     tuple(self._slopes(F, n) for F in out["D"]), st),
+                            numpy=lambda: self.phi_arrays(n)),
         }
+
+    def phi_arrays(self, n: int) -> tuple:
+        """``(D, centres, slopes, steps)`` of box ``n`` as the float arrays :func:`phi_covering` takes."""
+        Dm = np.array([e[0][:, :, n] for e, _ in self.Dparts])
+        Dr = np.array([e[1][:, :, n] for e, _ in self.Dparts])
+        Cm = np.array([mv[0][:, :, n] for _, mv in self.Dparts])
+        Cr = np.array([mv[1][:, :, n] for _, mv in self.Dparts])
+        Sm = np.array([[F.m[:, :, 1 + k, n] for k in range(3)] for F in self.out["D"]])
+        steps = [(0.0, float(self.h[k, n])) for k in range(3)]
+        return (Dm, Dr), (Cm, Cr), (Sm, np.zeros_like(Sm)), steps
 
     def lambda_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """``(lo, hi)`` (N,): bounds of the eigenvalues of ``B`` over every box of the batch, the
