@@ -60,7 +60,8 @@ a box where some value is larger, or not finite, is reported as not enclosed).
    are computed in ball arithmetic with that ball and folded into ``ρ``; its remainder term
    ``E³(I + E)^{-1} Y`` is bounded by ``|E|³ (I + |E| + e²/(1 − e)) |Y|`` for
    ``‖E‖_∞ ≤ e < 1`` (``(I + E)^{-1} = I − E + E²(I + E)^{-1}``, the last term at most
-   ``e²/(1 − e)`` entrywise). A box failing ``r ≤ 1/2`` or ``e < 1`` is
+   ``e²/(1 − e)`` entrywise; ``e`` is the smaller of the ∞- and 1-norm bounds, either of which
+   bounds every entry). A box failing ``r ≤ 1/2`` or ``e < 1`` is
    reported as not enclosed (as ``arb``'s inverse raising ``ZeroDivisionError``).
 
 Exact operations need no bound: negation, transposition, selecting or zeroing rows and
@@ -175,6 +176,7 @@ class Ctx:
         self.mb = mb
         self.half = mb[_DIAG] * 0.5
         self.ok = np.all(np.isfinite(h), axis=0) & np.all(h <= BIG, axis=0)
+        self.inv_e = np.zeros(self.N)  # the largest ‖E‖∞ of an inverse (a box fails from 1 on)
 
     def check(self, *arrays: np.ndarray) -> None:
         for a in arrays:
@@ -446,7 +448,9 @@ class BForm:
         La = lX  # |L| ≤ Σ |L_k| h_k (centred)
         Sa = _up(qX + self.rr)  # |S| ≤ quadratic part + remainder (as absolute bounds)
         Ea = _up(_mm(Za, _up(La + Sa)))
-        e = _up(Ea.sum(axis=1).max(axis=0))
+        # any norm that bounds every entry serves: the smaller of ‖·‖∞ and ‖·‖₁
+        e = np.minimum(_up(Ea.sum(axis=1).max(axis=0)), _up(Ea.sum(axis=0).max(axis=0)))
+        ctx.inv_e = np.maximum(ctx.inv_e, np.where(np.isfinite(e), e, np.inf))
         ctx.ok &= e < 1.0
         e_safe = np.where(e < 1.0, e, 0.0)
         # (I + E)^{-1} = I − E + E²(I + E)^{-1}, ‖E²(I + E)^{-1}‖_∞ ≤ e²/(1 − e): entrywise
@@ -604,6 +608,7 @@ def forms_batch(ev, qc: np.ndarray, h: np.ndarray) -> dict:  # noqa: ANN001 - Ch
     dJ = [zero if d is None else d for d in dJ]
     dM = [zero if d is None else d for d in dM]
     # _operational: J^{-1}, B = J^{-T} B_Q J^{-1}, D_i = J^{-T} ∂_x B_Q J^{-1} − K − Kᵀ
+    position_ok = ctx.ok.copy()  # p's enclosure was computed (and checked) before any inverse
     Jinv = J.inv()
     Jit = Jinv.T()
     B = (Jit @ M) @ Jinv
@@ -614,7 +619,7 @@ def forms_batch(ev, qc: np.ndarray, h: np.ndarray) -> dict:  # noqa: ANN001 - Ch
         dMx = a[0].times(dM[0]) + a[1].times(dM[1]) + a[2].times(dM[2])
         K = (B @ dJx) @ Jinv
         D.append((Jit @ dMx) @ Jinv - K - K.T())
-    return {"ctx": ctx, "p": pf, "J": J, "M": M, "B": B, "D": D}
+    return {"ctx": ctx, "p": pf, "J": J, "M": M, "B": B, "D": D, "position_ok": position_ok}
 
 
 def _np_skew(a: np.ndarray) -> np.ndarray:
@@ -670,6 +675,8 @@ class BatchEnclosures:
         self.qc, self.h = qc, h
         pm, pr = out["p"].enclosure_parts()
         self.p = (pm[:, 0], pr[:, 0])  # (3, N) each
+        #: the boxes whose position enclosure is valid (every value in range up to it)
+        self.position_ok = out["position_ok"] & np.all(np.isfinite(pm[:, 0]) & np.isfinite(pr[:, 0]), axis=0)
         self.parts = {}
         for name in ("B", "J"):
             F = out[name]

@@ -702,7 +702,7 @@ class _ChainPlant:
         out: list[_Enclosure | str | None] = []
         for n in range(len(boxes)):
             if not be.good[n]:
-                out.append(self.enclose(boxes[n][0], boxes[n][1]))
+                out.append(self._enclose_failed(be, n, boxes[n][0], boxes[n][1]))
                 continue
             p = be.position(n)
             inside = True
@@ -721,6 +721,27 @@ class _ChainPlant:
                 B_mv=e["B_mv"], J_mv=e["J_mv"], D_mv=e["D_mv"], pencil=_LazyPencil(be, n),
             ))
         return out
+
+    #: A box whose batched inverse of J failed with ``‖E‖ ≥`` this is not retried in arb (whose
+    #: interval inverse then also fails, measured), unless σ_min(J) at its centre is small.
+    _RETRY_E = 1.5
+
+    def _enclose_failed(self, be: mrforms.BatchEnclosures, n: int, lo: np.ndarray, hi: np.ndarray
+                        ) -> _Enclosure | str | None:
+        """A box of a batch whose batched evaluation failed: ``"outside"`` when its (valid)
+        position enclosure already misses W, None (no enclosure, the box is split) when the
+        inverse of J was far from provable, else :meth:`enclose` in arb."""
+        if be.position_ok[n]:
+            p = be.position(n)
+            if any(not (up(p[i]) >= self.w_lo[i] and down(p[i]) <= self.w_hi[i]) for i in range(3)):
+                return "outside"
+        if be.ctx.inv_e[n] >= self._RETRY_E:
+            Jc = be.out["J"].m[:, :, 0, n]
+            if np.all(np.isfinite(Jc)):
+                sv = np.linalg.svd(Jc, compute_uv=False)
+                if sv[-1] >= 2.0 * tol_mod.SIGMA_MIN_J_THRESHOLD:
+                    return None
+        return self.enclose(lo, hi)
 
     def split_weights(self, enc: _Enclosure | None, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """Edge lengths weighted by how far each joint moves the operational point."""
