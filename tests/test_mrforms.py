@@ -478,3 +478,43 @@ def test_batched_pencil_test_proves_only_true_bounds():
     a, b = be.sharpen_pencil(list(range(N)), lam_lo, lam_hi, targets)
     assert np.all(a >= lam_lo) and np.all(b <= lam_hi)
     assert np.all(a <= smin * (1 + SAMPLE_RTOL)) and np.all(b >= smax * (1 - SAMPLE_RTOL))
+
+
+def test_batched_sigma_min_bound_holds_at_points_and_meets_the_arb_one():
+    from lyapforce.plant.intervals import _sigma_min_lb_mv
+
+    robot = ur5()
+    ev = ChainEvaluator(chain_from_pinocchio(robot.model, robot.frame_id))
+    lo, hi, qc, h = _boxes(robot, 6, 11)
+    be = mf.BatchEnclosures(mf.forms_batch(ev, qc, h), qc, h)
+    sg = be.sigma_bounds()
+    rng = np.random.default_rng(12)
+    for n in range(qc.shape[1]):
+        if not be.good[n]:
+            continue
+        pts = [lo[:, n] + (hi[:, n] - lo[:, n]) * np.array(c) for c in np.ndindex(2, 2, 2)]
+        pts += [lo[:, n] + (hi[:, n] - lo[:, n]) * rng.random(3) for _ in range(8)]
+        smin = min(np.linalg.svd(robot.jacobian(q), compute_uv=False)[-1] for q in pts)
+        assert sg[n] <= smin * (1 + SAMPLE_RTOL)
+        e = be.enclosure(n)
+        ref = _sigma_min_lb_mv(e["J"], *e["J_mv"])
+        assert abs(sg[n] - ref) <= 1e-6 * max(1.0, abs(ref))
+
+
+@pytest.mark.parametrize("scale", [1.0, 1e-6, 1e5], ids=["unit", "tiny", "huge"])
+def test_batched_sigma_min_bound_holds_for_members(scale):
+    rng = np.random.default_rng(13)
+    M = 30
+    Cm = (np.eye(3)[:, :, None] + 0.3 * rng.standard_normal((3, 3, M))) * scale
+    Cr = np.abs(rng.standard_normal((3, 3, M))) * 1e-3 * scale
+    Gs = [(rng.standard_normal((3, 3, M)) * 0.1 * scale, np.zeros((3, 3, M))) for _ in range(3)]
+    steps = [(0.0, 0.05)] * 3
+    Bm = Cm
+    Br = Cr + sum(np.abs(g) * 0.05 for g, _ in Gs) * 1.01
+    sg = mf.sigma_min_lb_many((Bm, Br), (Cm, Cr), Gs, steps)
+    for _ in range(20):
+        A = Cm + rng.uniform(-1, 1, (3, 3, M)) * Cr
+        for g, _ in Gs:
+            A = A + g * rng.uniform(-0.05, 0.05, M)
+        s = np.linalg.svd(np.moveaxis(A, -1, 0), compute_uv=False)[:, -1]
+        assert np.all(s >= sg - 1e-12 * scale)

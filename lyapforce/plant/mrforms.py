@@ -85,7 +85,7 @@ from flint import arb, arb_mat
 
 __all__ = [
     "BForm", "BatchEnclosures", "forms_batch", "up_bound", "eig_bounds_mv_many", "phi_covering", "mr_of",
-    "pencil_positive_many", "weyl_bounds_many",
+    "pencil_positive_many", "weyl_bounds_many", "sigma_min_lb_many",
     "U", "G", "K_OPS", "N_DOT", "BIG",
 ]
 
@@ -671,6 +671,7 @@ class BatchEnclosures:
         self.out = out
         self._jtj = None
         self._lam = None
+        self._sigma = None
         self.ctx = out["ctx"]
         self.qc, self.h = qc, h
         pm, pr = out["p"].enclosure_parts()
@@ -748,6 +749,23 @@ class BatchEnclosures:
             dlo, dhi = weyl_bounds_many(*box)
             self._lam = np.maximum(lo, dlo), np.minimum(hi, dhi)
         return self._lam
+
+    def sigma_bounds(self) -> np.ndarray:
+        """Lower bounds (N,) of σ_min(J) over every box of the batch (:func:`sigma_min_lb_many`).
+
+        Returns
+        -------
+        ndarray
+        """
+        if self._sigma is None:
+            F = self.out["J"]
+            box, cen = self.parts["J"]
+            sl = []
+            for k in range(3):
+                gm = F.m[:, :, 1 + k] * self.ctx.h[k]
+                sl.append((gm, _up(U * np.abs(gm))))
+            self._sigma = sigma_min_lb_many(box, cen, sl, [(0.0, 1.0)] * 3)
+        return self._sigma
 
     def sharpen_pencil(
         self, ns: Sequence[int], lam_lo: np.ndarray, lam_hi: np.ndarray, targets: tuple[float, float],
@@ -988,6 +1006,102 @@ def eig_bounds_mv_many(
     lo = np.where(ok & np.isfinite(lo), lo, -np.inf)
     hi = np.where(ok & np.isfinite(hi), hi, np.inf)
     return lo, hi
+
+
+def _transform(Ut: np.ndarray, V: np.ndarray, Xm: np.ndarray, Xr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``Uᵀ X V`` for exact float ``Uᵀ``, ``V`` (3, 3, M) and balls ``X`` (3, 3, K, M)."""
+    Vb, Ub = V[:, :, None, :], Ut[:, :, None, :]
+    Va, Ua = np.abs(Vb), np.abs(Ub)
+    Ym = _mm(Xm, Vb)
+    Yr = _up(_mm(Xr, Va) + G * _mm(np.abs(Xm), Va))
+    Pm = _mm(Ub, Ym)
+    Pr = _up(_mm(Ua, Yr) + G * _mm(Ua, np.abs(Ym)))
+    return Pm, Pr
+
+
+def _orth_defect_many(V: np.ndarray) -> np.ndarray:
+    """``η ≥ ‖VᵀV − I‖_F`` (M,) for exact float ``V`` (3, 3, M)."""
+    Em = _mm(V.transpose(1, 0, 2), V)
+    Ea = _up(_upn(np.abs(Em - np.eye(3)[:, :, None])) + G * _mm(np.abs(V).transpose(1, 0, 2), np.abs(V)))
+    return _upn(np.sqrt(_up(np.sum(Ea * Ea, axis=(0, 1)))))
+
+
+def sigma_min_lb_many(
+    box: tuple[np.ndarray, np.ndarray], centre: tuple[np.ndarray, np.ndarray],
+    slopes: Sequence[tuple[np.ndarray, np.ndarray]], steps: Sequence[tuple[float, float]],
+) -> np.ndarray:
+    """:func:`lyapforce.plant.intervals._sigma_min_lb_mv` for M ball matrices (3, 3, M) at once.
+
+    The better of Weyl's bound for singular values, ``σ_min(J') ≥ σ_min(J_m) − ‖J' − J_m‖_F``
+    (``σ_min(J_m)² ≥`` the lower bound of :func:`weyl_bounds_many` on ``J_mᵀJ_m``), and the
+    bound through the float SVD ``U, V`` of the centre: ``T = UᵀCV + Σ_n (UᵀG_nV) steps_n``
+    met with ``UᵀJV``, ``σ_min(T) ≥ min_i |T_ii| − ‖offdiag T‖_F`` and
+    ``σ_min(J) ≥ σ_min(T)/√((1 + η_U)(1 + η_V))``.
+
+    Parameters
+    ----------
+    box : (mid, rad)
+        Ball matrices holding ``J`` (3, 3, M).
+    centre : (mid, rad)
+        ``C`` of the mean-value set ``C + Σ_n G_n steps_n``.
+    slopes : sequence of (mid, rad)
+        ``G_n``.
+    steps : sequence of (float, float)
+        ``steps_n`` (midpoint, radius).
+
+    Returns
+    -------
+    ndarray (M,)
+        Lower bounds (``-inf`` where none could be proved).
+    """
+    Jm, Jr = box
+    M = Jm.shape[2]
+    finite = np.all(np.isfinite(Jm).reshape(9, M) & np.isfinite(Jr).reshape(9, M), axis=0)
+    Jm = np.where(finite[None, None], Jm, 0.0)
+    # Weyl: JmᵀJm (ball, exact inputs) bounded below; ‖J' − Jm‖_F ≤ ‖Jr‖_F
+    Gm = _mm(Jm.transpose(1, 0, 2), Jm)
+    Gr = _up(G * _mm(np.abs(Jm).transpose(1, 0, 2), np.abs(Jm)))
+    glo, _ = weyl_bounds_many(Gm, Gr)
+    s0 = _dn(np.sqrt(_dn(np.maximum(glo, 0.0))))
+    fro = _upn(np.sqrt(_up(np.sum(Jr * Jr, axis=(0, 1)))))
+    base = _dn(s0 - fro)
+    # through the SVD of the centre
+    Cm, Cr = centre
+    Cs = np.where(finite[None, None], Cm, 0.0)
+    Un, _sv, Vtn = np.linalg.svd(np.moveaxis(Cs, -1, 0))
+    U = np.moveaxis(Un, 0, -1)
+    V = np.moveaxis(Vtn.transpose(0, 2, 1), 0, -1)
+    Ut = U.transpose(1, 0, 2)
+    Xm = np.stack([Cm, box[0]] + [g[0] for g in slopes], axis=2)
+    Xr = np.stack([Cr, box[1]] + [g[1] for g in slopes], axis=2)
+    Pm, Pr = _transform(Ut, V, np.where(np.isfinite(Xm), Xm, 0.0), np.where(np.isfinite(Xr), Xr, np.inf))
+    sm = np.array([float(x[0]) for x in steps])[None, None, :, None]
+    sr = np.array([float(x[1]) for x in steps])[None, None, :, None]
+    Hm, Hr = Pm[:, :, 2:], Pr[:, :, 2:]
+    Qm = Hm * sm
+    Tm = Pm[:, :, 0] + Qm.sum(axis=2)
+    Tr = _up(Pr[:, :, 0] + np.sum(np.abs(Hm) * sr + Hr * (np.abs(sm) + sr), axis=2)
+             + G * (np.abs(Pm[:, :, 0]) + np.sum(np.abs(Qm), axis=2)))
+    Bm, Br = Pm[:, :, 1], Pr[:, :, 1]
+    lo = np.maximum(_dn(Tm - Tr), _dn(Bm - Br))
+    hi = np.minimum(_upn(Tm + Tr), _upn(Bm + Br))
+    meet = lo <= hi
+    # |T'_ij| ≤ max(|lo|, |hi|); |T'_ii| ≥ the distance of [lo, hi] from 0 (0 if it contains 0)
+    lo = np.where(meet, lo, _dn(Tm - Tr))
+    hi = np.where(meet, hi, _upn(Tm + Tr))
+    absup = np.maximum(np.abs(lo), np.abs(hi))
+    dlo, dhi = np.diagonal(lo).T, np.diagonal(hi).T  # (3, M)
+    dabs = np.where(dlo > 0, dlo, np.where(dhi < 0, -dhi, 0.0))
+    diag = np.min(dabs, axis=0)
+    offmask = (~np.eye(3, dtype=bool))[:, :, None]
+    off = _upn(np.sqrt(_up(np.sum(np.where(offmask, absup * absup, 0.0), axis=(0, 1)))))
+    sig_t = _dn(diag - off)
+    eu, ev = _orth_defect_many(U), _orth_defect_many(V)
+    scale = _upn(np.sqrt(_up((1.0 + eu) * (1.0 + ev))))
+    mv = np.where(sig_t > 0, _dn(sig_t / scale), sig_t)
+    ok = finite & (eu < 0.5) & (ev < 0.5) & np.isfinite(mv)
+    out = np.where(ok, np.maximum(base, mv), np.where(finite, base, -np.inf))
+    return np.where(np.isfinite(out), out, -np.inf)
 
 
 def weyl_bounds_many(Am: np.ndarray, Ar: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

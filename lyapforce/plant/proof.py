@@ -1244,14 +1244,16 @@ def _bound_box_first(s: _Search, b: _Box, enc: _Enclosure | str | None) -> bool 
         _sigma_check(s, b)
         return True
     if isinstance(enc.pencil, _LazyPencil):
-        # the batch's mean-value bounds, all boxes at once (the pencil test sharpens them next)
+        # the batch's bounds, all boxes at once (the pencil test sharpens λ next)
         lo, hi = enc.pencil.be.lambda_bounds()
         b.lam_min, b.lam_max = float(lo[enc.pencil.n]), float(hi[enc.pencil.n])
-    elif enc.B_mv is not None:
-        b.lam_min, b.lam_max = _eig_bounds_mv(enc.B, *enc.B_mv)
+        b.sigma = float(enc.pencil.be.sigma_bounds()[enc.pencil.n])
     else:
-        b.lam_min, b.lam_max = _eig_bounds(enc.B)
-    b.sigma = _sigma_min_lb_mv(enc.J, *enc.J_mv) if enc.J_mv is not None else _sigma_min_lb(enc.J)
+        if enc.B_mv is not None:
+            b.lam_min, b.lam_max = _eig_bounds_mv(enc.B, *enc.B_mv)
+        else:
+            b.lam_min, b.lam_max = _eig_bounds(enc.B)
+        b.sigma = _sigma_min_lb_mv(enc.J, *enc.J_mv) if enc.J_mv is not None else _sigma_min_lb(enc.J)
     _sigma_check(s, b)
     return None
 
