@@ -518,3 +518,52 @@ def test_batched_sigma_min_bound_holds_for_members(scale):
             A = A + g * rng.uniform(-0.05, 0.05, M)
         s = np.linalg.svd(np.moveaxis(A, -1, 0), compute_uv=False)[:, -1]
         assert np.all(s >= sg - 1e-12 * scale)
+
+
+def test_batched_frobenius_phi_bound_meets_the_arb_one_and_bounds_points():
+    from lyapforce.plant.bounds import phi_unit
+    from lyapforce.plant.intervals import _phi_frobenius
+
+    robot = ur5()
+    ev = ChainEvaluator(chain_from_pinocchio(robot.model, robot.frame_id))
+    lo, hi, qc, h = _boxes(robot, 5, 14)
+    be = mf.BatchEnclosures(mf.forms_batch(ev, qc, h), qc, h)
+    ph = be.phi_frobenius()
+    for n in range(qc.shape[1]):
+        if not be.good[n]:
+            continue
+        ref = _phi_frobenius(be.enclosure(n)["D"])
+        assert ref * (1 - 1e-6) <= ph[n] <= ref * (1 + 1e-9)  # (arb proves its eigenvalue with a 2^-40 slack)
+        for c in np.ndindex(2, 2, 2):
+            q = lo[:, n] + (hi[:, n] - lo[:, n]) * np.array(c)
+            assert float(phi_unit(robot._point_data(q)[3])[0][0]) <= ph[n] * (1 + SAMPLE_RTOL)
+
+
+def test_covering_of_many_boxes_bounds_each_as_its_own_covering_does():
+    """The covering run for a batch's boxes together gives each box a valid bound (above φ at
+    its corners), as tight as the covering of that box alone."""
+    from lyapforce.plant.bounds import phi_unit
+    from lyapforce.plant.intervals import _PHI_CELLS
+
+    robot = ur5()
+    ev = ChainEvaluator(chain_from_pinocchio(robot.model, robot.frame_id))
+    rng = np.random.default_rng(15)
+    N = 5
+    qc = robot.reference_q[:, None] + rng.uniform(-0.3, 0.3, (3, N))
+    hw = rng.uniform(0.002, 0.008, (3, N))
+    lo, hi = qc - hw, qc + hw
+    h = mf.half_widths(lo, hi, qc)
+    be = mf.BatchEnclosures(mf.forms_batch(ev, qc, h), qc, h)
+    ns = [n for n in range(N) if be.good[n]]
+    guides = []
+    for n in ns:
+        Dm = np.array([e[0][..., n] for e, _ in be.Dparts])
+        guides.append(float(phi_unit(Dm)[0][0]))
+    targets = np.array(guides) * 1.05
+    many = be.phi_cover(ns, targets, _PHI_CELLS)
+    for k, n in enumerate(ns):
+        alone = mf.phi_covering(*be.phi_arrays(n)[:3], be.phi_arrays(n)[3], float(targets[k]), _PHI_CELLS)
+        assert many[k] <= alone * (1 + 1e-6)
+        for c in np.ndindex(2, 2, 2):
+            q = lo[:, n] + (hi[:, n] - lo[:, n]) * np.array(c)
+            assert float(phi_unit(robot._point_data(q)[3])[0][0]) <= many[k] * (1 + SAMPLE_RTOL)

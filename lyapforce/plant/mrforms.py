@@ -85,7 +85,7 @@ from flint import arb, arb_mat
 
 __all__ = [
     "BForm", "BatchEnclosures", "forms_batch", "up_bound", "eig_bounds_mv_many", "phi_covering", "mr_of",
-    "pencil_positive_many", "weyl_bounds_many", "sigma_min_lb_many",
+    "pencil_positive_many", "weyl_bounds_many", "sigma_min_lb_many", "phi_covering_many",
     "U", "G", "K_OPS", "N_DOT", "BIG",
 ]
 
@@ -672,6 +672,7 @@ class BatchEnclosures:
         self._jtj = None
         self._lam = None
         self._sigma = None
+        self._phi = None
         self.ctx = out["ctx"]
         self.qc, self.h = qc, h
         pm, pr = out["p"].enclosure_parts()
@@ -766,6 +767,58 @@ class BatchEnclosures:
                 sl.append((gm, _up(U * np.abs(gm))))
             self._sigma = sigma_min_lb_many(box, cen, sl, [(0.0, 1.0)] * 3)
         return self._sigma
+
+    def phi_frobenius(self) -> np.ndarray:
+        """``φ ≤ ‖[vec D_1, vec D_2, vec D_3]‖₂`` (N,) over every box of the batch, as
+        :func:`lyapforce.plant.intervals._phi_frobenius`: the Gram matrix of the ``D_i`` in
+        ball arithmetic, its largest eigenvalue bounded by :func:`weyl_bounds_many`.
+
+        Returns
+        -------
+        ndarray
+        """
+        if self._phi is None:
+            Dm = np.stack([e[0] for e, _ in self.Dparts])  # (3, 3, 3, N): i, a, b
+            Dr = np.stack([e[1] for e, _ in self.Dparts])
+            am = np.abs(Dm)
+            # ⟨D_i, D_j⟩ ⊆ Σ m_i m_j ± Σ (|m_i| r_j + r_i (|m_j| + r_j)), plus G Σ |m_i||m_j| of rounding
+            Gm = np.einsum("iabn,jabn->ijn", Dm, Dm)
+            Gr = _up(np.einsum("iabn,jabn->ijn", am, Dr) + np.einsum("iabn,jabn->ijn", Dr, am + Dr)
+                     + G * np.einsum("iabn,jabn->ijn", am, am))
+            _lo, hi = weyl_bounds_many(Gm, Gr)
+            phi = _upn(np.sqrt(np.maximum(hi, 0.0)))
+            self._phi = np.where(np.isfinite(phi), phi, np.inf)
+        return self._phi
+
+    def phi_cover(self, ns: Sequence[int], targets: np.ndarray, max_cells: int) -> np.ndarray:
+        """:func:`phi_covering_many` for the boxes ``ns`` of the batch (the covering's bounds of φ).
+
+        Parameters
+        ----------
+        ns : sequence of int
+            Boxes of the batch.
+        targets : ndarray
+            Their targets.
+        max_cells : int
+            Cells per box at most.
+
+        Returns
+        -------
+        ndarray
+        """
+        idx = np.asarray(ns, dtype=int)
+        Dm = np.stack([e[0][..., idx] for e, _ in self.Dparts])
+        Dr = np.stack([e[1][..., idx] for e, _ in self.Dparts])
+        Cm = np.stack([mv[0][..., idx] for _, mv in self.Dparts])
+        Cr = np.stack([mv[1][..., idx] for _, mv in self.Dparts])
+        Sm = np.stack([np.stack([F.m[:, :, 1 + k][..., idx] * self.ctx.h[k, idx] for k in range(3)])
+                       for F in self.out["D"]])
+        Sr = _up(U * np.abs(Sm))  # the products L_k h_k rounded to nearest
+        return phi_covering_many((Dm, Dr), (Cm, Cr), (Sm, Sr), np.asarray(targets, dtype=float), max_cells)
+
+    def phi_radius(self, n: int) -> float:
+        """``‖radii of D‖_F`` of box ``n`` (a guide for whether the covering can pay off)."""
+        return float(np.sqrt(sum(float(np.sum(e[1][..., n] ** 2)) for e, _ in self.Dparts)))
 
     def sharpen_pencil(
         self, ns: Sequence[int], lam_lo: np.ndarray, lam_hi: np.ndarray, targets: tuple[float, float],
@@ -891,6 +944,14 @@ def _combine(c: np.ndarray, Xm: np.ndarray, Xr: np.ndarray) -> tuple[np.ndarray,
     m = np.einsum("iab,iM->abM", Xm, c)
     ac = np.abs(c)
     r = _up(np.einsum("iab,iM->abM", Xr, ac) + G * np.einsum("iab,iM->abM", np.abs(Xm), ac))
+    return m, r
+
+
+def _combine_per(c: np.ndarray, Xm: np.ndarray, Xr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``Σ_i c_i X_i`` with a matrix per cell: ``c`` (3, M), ``X`` (3, 3, 3, M)."""
+    m = np.einsum("iabM,iM->abM", Xm, c)
+    ac = np.abs(c)
+    r = _up(np.einsum("iabM,iM->abM", Xr, ac) + G * np.einsum("iabM,iM->abM", np.abs(Xm), ac))
     return m, r
 
 
@@ -1185,8 +1246,10 @@ def phi_covering(
         ])
 
 
-def _cell_bounds(cells: np.ndarray, D: tuple, centres: tuple, slopes: tuple, steps: Sequence) -> np.ndarray:
-    """Upper bounds of ``‖Σ e_{C,i} D_i‖ / (‖e_C‖ cos δ_C)`` over the cells (M, 5) ``(face, u0, u1, v0, v1)``."""
+def _cell_bounds(cells: np.ndarray, D: tuple, centres: tuple, slopes: tuple, steps: Sequence,
+                 bidx: np.ndarray | None = None) -> np.ndarray:
+    """Upper bounds of ``‖Σ e_{C,i} D_i‖ / (‖e_C‖ cos δ_C)`` over the cells (M, 5) ``(face, u0, u1, v0, v1)``
+    (``bidx``: the box of each cell, the arrays then carrying a last axis of boxes)."""
     M = len(cells)
     f = cells[:, 0].astype(int)
     u0, u1, v0, v1 = cells[:, 1], cells[:, 2], cells[:, 3], cells[:, 4]
@@ -1196,10 +1259,16 @@ def _cell_bounds(cells: np.ndarray, D: tuple, centres: tuple, slopes: tuple, ste
     c[f, idx] = 1.0
     c[(f + 1) % 3, idx] = uc
     c[(f + 2) % 3, idx] = vc
-    Lm, Lr = _combine(c, *D)
-    Cm, Cr = _combine(c, *centres)
-    Sm, Sr = slopes
-    sl = [_combine(c, Sm[:, n], Sr[:, n]) for n in range(Sm.shape[1])]
+    if bidx is None:
+        Lm, Lr = _combine(c, *D)
+        Cm, Cr = _combine(c, *centres)
+        Sm, Sr = slopes
+        sl = [_combine(c, Sm[:, n], Sr[:, n]) for n in range(Sm.shape[1])]
+    else:
+        Lm, Lr = _combine_per(c, D[0][..., bidx], D[1][..., bidx])
+        Cm, Cr = _combine_per(c, centres[0][..., bidx], centres[1][..., bidx])
+        Sm, Sr = slopes
+        sl = [_combine_per(c, Sm[:, n][..., bidx], Sr[:, n][..., bidx]) for n in range(Sm.shape[1])]
     lo, hi = eig_bounds_mv_many((Lm, Lr), (Cm, Cr), sl, steps)
     norm = np.maximum(hi, -lo)
     norm_c = _dn(np.sqrt(_dn(_dn(1.0 + _dn(uc * uc)) + _dn(vc * vc))))
@@ -1256,3 +1325,61 @@ def pencil_positive_many(Mf: BForm, JtJ: BForm, idx: np.ndarray, mu: np.ndarray,
         sl.append((gm, _up(U * np.abs(gm))))
     lo, _hi = eig_bounds_mv_many(box, cen, sl, [(0.0, 1.0)] * 3)
     return ok & (lo > 0.0)
+
+
+def phi_covering_many(
+    D: tuple[np.ndarray, np.ndarray], centres: tuple[np.ndarray, np.ndarray],
+    slopes: tuple[np.ndarray, np.ndarray], targets: np.ndarray, max_cells: int,
+) -> np.ndarray:
+    """:func:`phi_covering` for B boxes at once, the cells of all of them in each round.
+
+    Parameters
+    ----------
+    D, centres : (mid, rad), each (3, 3, 3, B)
+        ``D_i`` over each box and the centres of their mean-value forms (axes i, a, b, box).
+    slopes : (mid, rad), each (3, 3, 3, 3, B)
+        Slopes (axes i, n, a, b, box) already multiplied by the half-widths, so that
+        ``D_i ∈ centres_i + Σ_n slopes_i[n] t_n`` with ``t_n ∈ [−1, 1]``.
+    targets : ndarray (B,)
+        Each box's target.
+    max_cells : int
+        Cells evaluated per box at most (about).
+
+    Returns
+    -------
+    ndarray (B,)
+        The bounds.
+    """
+    nb = len(targets)
+    base = np.array([(f, u0, u0 + 1.0, v0, v0 + 1.0) for f in range(3) for u0 in (-1.0, 0.0)
+                     for v0 in (-1.0, 0.0)])
+    cells = np.tile(base, (nb, 1))
+    bidx = np.repeat(np.arange(nb), len(base))
+    done_max = np.full(nb, -np.inf)
+    count = np.zeros(nb, dtype=int)
+    result = np.full(nb, np.nan)
+    while len(cells):
+        b = _cell_bounds(cells, D, centres, slopes, [(0.0, 1.0)] * 3, bidx)
+        np.add.at(count, bidx, 1)
+        worst = done_max.copy()
+        np.maximum.at(worst, bidx, b)
+        bad = b > targets[bidx]
+        nbad = np.zeros(nb, dtype=int)
+        np.add.at(nbad, bidx, bad.astype(int))
+        active = np.zeros(nb, dtype=bool)
+        active[bidx] = True
+        finish = active & ((worst <= targets) | (count >= max_cells) | (4 * nbad > max_cells - count + 3))
+        result[finish] = worst[finish]
+        go = active & ~finish
+        good_max = np.full(nb, -np.inf)
+        sel = ~bad & go[bidx]
+        np.maximum.at(good_max, bidx[sel], b[sel])
+        done_max = np.maximum(done_max, good_max)
+        split = bad & go[bidx]
+        f, u0, u1, v0, v1 = cells[split].T
+        sb = bidx[split]
+        um, vm = 0.5 * (u0 + u1), 0.5 * (v0 + v1)
+        cells = np.concatenate([np.stack([f, a0, a1, b0, b1], axis=1)
+                                for a0, a1 in ((u0, um), (um, u1)) for b0, b1 in ((v0, vm), (vm, v1))])
+        bidx = np.concatenate([sb] * 4)
+    return result

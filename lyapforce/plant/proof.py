@@ -136,6 +136,7 @@ from lyapforce.errors import (
 from lyapforce.plant import mrforms
 from lyapforce.plant.bounds import BoundsResult, compute_bounds, phi_unit
 from lyapforce.plant.intervals import (
+    _PHI_CELLS,
     ChainEvaluator,
     QMat,
     _eig_bounds,
@@ -1121,6 +1122,7 @@ class _Search:
     notes: list[str] = field(default_factory=list)
     count: int = 0
     batch: int = 1  # open boxes split together (their children's enclosures computed at once)
+    phi_pending: list = field(default_factory=list)  # (box, target) whose covering is deferred
 
 
 def _seed_attained(
@@ -1221,6 +1223,7 @@ def _evaluate_many(s: _Search, boxes: Sequence[_Box]) -> list[bool]:
     _pencil_many(s, pending)
     for b in pending:
         ok[id(b)] = _bound_box_rest(s, b)
+    _phi_covers(s)
     return [ok.get(id(b), False) for b in boxes]
 
 
@@ -1230,7 +1233,9 @@ def _bound_box(s: _Search, b: _Box, enc: _Enclosure | str | None) -> bool:
     if first is not None:
         return first
     _pencil_many(s, [b])
-    return _bound_box_rest(s, b)
+    out = _bound_box_rest(s, b)
+    _phi_covers(s)
+    return out
 
 
 def _bound_box_first(s: _Search, b: _Box, enc: _Enclosure | str | None) -> bool | None:
@@ -1290,7 +1295,10 @@ def _bound_box_rest(s: _Search, b: _Box) -> bool:
     """Φ of a box after its λ and σ bounds (:func:`_bound_box_first`, :func:`_pencil_many`)."""
     att, tol = s.att, s.tol
     enc = b.enc
-    b.phi = _phi_frobenius(enc.D)
+    if isinstance(enc.pencil, _LazyPencil):
+        b.phi = float(enc.pencil.be.phi_frobenius()[enc.pencil.n])
+    else:
+        b.phi = _phi_frobenius(enc.D)
     if b.phi > att.phi:
         _attain_phi(s, b)
     target = att.phi * (1.0 + tol) if att.phi > 0 else 0.0
@@ -1309,8 +1317,27 @@ def _bound_box_rest(s: _Search, b: _Box) -> bool:
     guide = _attain_phi(s, b)
     if not math.isfinite(guide):
         guide = _phi_mid(enc.D)
+    if isinstance(enc.pencil, _LazyPencil):
+        # the covering of the batch's boxes together (_phi_covers); the same pre-check as _phi_ub:
+        # when φ of the centre plus half the radius already exceeds the target, it cannot pay off
+        if guide + 0.5 * enc.pencil.be.phi_radius(enc.pencil.n) <= target:
+            s.phi_pending.append((b, target))
+        return True
     b.phi = min(b.phi, _phi_ub(enc.D, target, guide, enc.D_mv, batched=s.batch > 1))
     return True
+
+
+def _phi_covers(s: _Search) -> None:
+    """The sphere coverings deferred by :func:`_bound_box_rest`, each batch's boxes at once."""
+    groups: dict[int, list] = {}
+    for b, target in s.phi_pending:
+        groups.setdefault(id(b.enc.pencil.be), []).append((b, target))
+    s.phi_pending.clear()
+    for group in groups.values():
+        be = group[0][0].enc.pencil.be
+        got = be.phi_cover([b.enc.pencil.n for b, _ in group], np.array([t for _, t in group]), _PHI_CELLS)
+        for (b, _), v in zip(group, got.tolist(), strict=True):
+            b.phi = min(b.phi, v)
 
 
 def _sigma_check(s: _Search, b: _Box) -> None:
