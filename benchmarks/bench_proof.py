@@ -12,11 +12,11 @@ Rows:
   show how time and gap grow with the box size.
 * the cold compile time of the proof's compiled kernels: there are none (the interval
   arithmetic is python-flint's arb, a compiled C library), so the row says so.
-* one branch (``left_up``, the costliest) of the default box, proved with the chain's
-  second-order forms evaluated matrix by matrix (the default) and, as its peer, with the
-  entry-by-entry evaluation it replaced (``ChainEvaluator(matrix_level=False)``): a
-  **self-comparison** (the same search, the previous implementation), CPU time of this
-  process, the two runs back to back.
+* one branch (``right_down``, the costliest since the engine below) of the default box,
+  proved with the batched midpoint-radius engine (``engine="batched"``, the default:
+  :mod:`lyapforce.plant.mrforms`) and, as its peer, with the python-flint reference
+  (``engine="arb"``, the chain's forms matrix by matrix, box by box): a **self-comparison**
+  (the same search, the previous implementation), CPU time of this process, back to back.
 
 * "proof 6-DOF" (issue 21): :func:`lyapforce.plant.proof6.proven_pose_bounds` on the UR5's
   whole arm over a 5 cm cube × ±0.05 rad pose box round p = (0.4, 0, 0.15) m (the centre
@@ -58,27 +58,41 @@ it finished within 5 % in 125 s wall, 69 s CPU and 190 s, 78 s CPU (5038 boxes) 
 173 s, 106 s CPU and 219 s, 99 s CPU (5032 boxes) entry by entry (load 6-9, two interleaved
 rounds; the command's CPU includes the sampled estimate and the joint-box construction,
 which did not change). So the quiet-machine target
-(≤ 10 s wall, about 4 ms CPU a box over the ~4900 boxes on 2 cores) stays open: a box costs
+(≤ 10 s wall, about 4 ms CPU a box over the ~4900 boxes on 2 cores) stayed open: a box cost
 about 8-9 ms CPU, of which the forms' chain 37 %, the operational-space forms
 (``_operational``) 18 %, the inverse-free eigenvalue tests 17 % (a py-spy sample: arb
 arithmetic 33 %, interpreted Python 27 % + runtime 8 %, python-flint wrappers 17 %, numpy 14 %).
+
+The batched engine (issue 23, :mod:`lyapforce.plant.mrforms`): the branch and bound splits up
+to ``proof.BATCH`` = 32 open boxes at once and evaluates their children's second-order forms,
+``B``, ``D_i``, the first eigenvalue, σ_min(J) and Frobenius-φ bounds, the pencil test and the
+sphere covering in float64 numpy arrays with a batch axis, every rounding error bounded
+(midpoint-radius arithmetic, round to nearest: the module docstring states the bounds; the
+tests check each against exact rationals). Also fixed: the orthogonality defect η of the
+mean-value eigenvalue bound was ``inf`` whenever a ball of ``VᵀV − I`` straddled 0 (its square
+root was not finite), so that bound gave up on many boxes. Measured on the whole default box
+(``LYAPFORCE_CACHE=off bounds --robot ur5 --proof --json``; before = main at 36dce9c, two
+interleaved rounds, the machine shared by other sessions): before 57.6-61.6 s CPU (5038
+boxes; 37.5 s wall at load 0.1 -> 1.4 before the other sessions started, 39.7-58.9 s at load
+1.5-4.8), after 19.9-20.8 s CPU (5072 boxes; 14.5 s wall at load 1.2-1.5, 21-31 s at load
+2.4-5); with the sampled estimates cached (the default) 12.9-14.1 s CPU. The branch
+``right_down`` alone: 1909 boxes, 4.0-6 s CPU (arb engine: 18.2 s, 1879 boxes), i.e. about
+2-3 ms a box; same bounds to 8 digits. The quiet-machine wall time could not be measured
+(other sessions kept the load at 1-5); from the CPU seconds, about 7-10 s on two free cores.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import os
 import resource
 import time
-from unittest import mock
 
 import numpy as np
 from _row import Row
 
 from lyapforce.plant import proof
 from lyapforce.plant.bounds import compute_bounds
-from lyapforce.plant.intervals import ChainEvaluator
 from lyapforce.plant.proof import DEFAULT_TIME_LIMIT, ProofBudgetError, proven_bounds
 from lyapforce.plant.robots import ur5
 from lyapforce.spec import default_problem
@@ -90,8 +104,8 @@ SCALES = (0.05, 0.1, 0.25, 0.5)
 QUIET_TARGET_S = 10.0
 #: Below this 1-min load average the machine counts as quiet for the target.
 QUIET_LOAD = 1.5
-#: The branch timed against the entry-by-entry evaluation (the costliest on the default box).
-PEER_BRANCH = "left_up"
+#: The branch timed against the arb engine (the costliest on the default box).
+PEER_BRANCH = "right_down"
 
 
 def _load() -> float:
@@ -152,24 +166,22 @@ def _row(robot, ws, label: str, time_limit: float = TIME_LIMIT_S, quiet_target: 
     )
 
 
-def _one_branch(robot, ws, matrix_level: bool) -> tuple[float, float, int]:  # noqa: ANN001
+def _one_branch(robot, ws, engine: str) -> tuple[float, float, int]:  # noqa: ANN001
     """CPU and wall seconds and boxes of the proof of one branch (this process only)."""
     ws = dataclasses.replace(ws, branch=PEER_BRANCH)
     sampled = compute_bounds(robot, ws, show_progress=False)
-    ev = functools.partial(ChainEvaluator, matrix_level=matrix_level)
-    with mock.patch.object(proof, "ChainEvaluator", ev):
-        t0, c0 = time.perf_counter(), time.process_time()
-        try:
-            p = proven_bounds(robot, ws, tol=TOL, time_limit=600.0, sampled=sampled)
-        except ProofBudgetError as exc:
-            p = exc.partial
-        return time.process_time() - c0, time.perf_counter() - t0, (p.boxes if p is not None else -1)
+    t0, c0 = time.perf_counter(), time.process_time()
+    try:
+        p = proven_bounds(robot, ws, tol=TOL, time_limit=600.0, sampled=sampled, engine=engine)
+    except ProofBudgetError as exc:
+        p = exc.partial
+    return time.process_time() - c0, time.perf_counter() - t0, (p.boxes if p is not None else -1)
 
 
 def _branch_row(robot, ws) -> Row:  # noqa: ANN001
     load0 = _load()
-    cpu_new, wall_new, n_new = _one_branch(robot, ws, True)
-    cpu_old, wall_old, n_old = _one_branch(robot, ws, False)
+    cpu_new, wall_new, n_new = _one_branch(robot, ws, "batched")
+    cpu_old, wall_old, n_old = _one_branch(robot, ws, "arb")
     return Row(
         f"proof UR5 default box, branch {PEER_BRANCH}, CPU",
         cpu_new,
@@ -177,9 +189,10 @@ def _branch_row(robot, ws) -> Row:  # noqa: ANN001
         ratio=cpu_new / cpu_old,
         self_peer=True,
         note=(
-            f"peer: the entry-by-entry second-order forms, the previous implementation (self); "
-            f"load {load0:.1f} -> {_load():.1f}; matrix-level {cpu_new:.1f} s CPU ({wall_new:.1f} s wall, "
-            f"{n_new} boxes), entry by entry {cpu_old:.1f} s CPU ({wall_old:.1f} s wall, {n_old} boxes)"
+            f"peer: the arb engine, box by box, the previous implementation (self); "
+            f"load {load0:.1f} -> {_load():.1f}; batched {cpu_new:.1f} s CPU ({wall_new:.1f} s wall, "
+            f"{n_new} boxes, {1000 * cpu_new / max(n_new, 1):.2f} ms a box), arb {cpu_old:.1f} s CPU "
+            f"({wall_old:.1f} s wall, {n_old} boxes)"
         ),
     )
 
@@ -242,7 +255,8 @@ def rows() -> list[Row]:
     robot = ur5()
     ws = default_problem().workspace
     out = [Row("proof compiled kernels, cold compile", 0.0, "s",
-               note="none: the proof's interval arithmetic is python-flint's arb (compiled C)")]
+               note="none: the proof's arithmetic is numpy (the batched midpoint-radius engine) and "
+                    "python-flint's arb (compiled C); nothing is compiled at run time")]
     out += [_row(robot, _scaled(ws, s), f"proof UR5 box x{s:g}") for s in SCALES]
     out.append(_row(robot, ws, "proof UR5 default box", DEFAULT_TIME_LIMIT, quiet_target=True))
     out.append(_branch_row(robot, ws))

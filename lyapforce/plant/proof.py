@@ -61,6 +61,18 @@ The proof, for a Pinocchio arm on one IK branch over the workspace box ``W``:
    set, rotated into the midpoint's eigenvectors, as for λ(B)), so that its excess over the
    centre's value is the first-order change of the eigenvalues rather than the entries' radii.
 
+**Two engines, the same mathematics.** ``ProofSettings.engine = "arb"`` evaluates every joint
+box's forms and bounds above in python-flint balls, box by box (the reference).
+``"batched"`` (the default) splits up to :data:`BATCH` open boxes at once and evaluates their
+children together in :mod:`lyapforce.plant.mrforms`: the same forms, ``B``, ``D_i``, the first
+λ and σ_min(J) bounds, the pencil test, the Frobenius bound and the covering of the sphere, in
+float64 midpoint-radius arithmetic whose rounding errors are all bounded (round to nearest;
+that module's docstring), so each enclosure still holds for every configuration of its box.
+A box whose batched evaluation fails (a value out of range, an inverse not proved) is
+evaluated in arb, or left without an enclosure and split. The enclosures of the two engines
+differ by rounding and the order of evaluation only, so their searches take nearly the same
+boxes and prove nearly the same bounds.
+
 The analytic :class:`~lyapforce.plant.robots.PointRobot` (``q = x``) is searched directly over
 boxes of ``W``. Boxes are bisected, worst first, until on each box the proven bounds of
 λ_m, λ_M and Φ are within ``tol`` (relative) of the best values actually attained (the
