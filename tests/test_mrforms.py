@@ -567,3 +567,19 @@ def test_covering_of_many_boxes_bounds_each_as_its_own_covering_does():
         for c in np.ndindex(2, 2, 2):
             q = lo[:, n] + (hi[:, n] - lo[:, n]) * np.array(c)
             assert float(phi_unit(robot._point_data(q)[3])[0][0]) <= many[k] * (1 + SAMPLE_RTOL)
+
+
+def test_each_branch_gets_its_own_sampled_estimate_from_the_worst_case_one():
+    """The branch proofs of ``branch="worst"`` take their sampled estimates from the worst case's
+    (not sampled again): the same values compute_bounds gives on each branch alone."""
+    robot = ur5()
+    c = np.array([0.4, 0.0, 0.15])
+    ws = Workspace(tuple(c - 0.03), tuple(c + 0.03), 0.05, "worst")
+    floor, _unreachable, est = proof._worst_attained(robot, ws, ws.e_max)
+    assert floor is not None and est is not None and est.branches
+    for bb in est.branches:
+        got = proof._branch_estimate(est, bb.name)
+        alone = compute_bounds(robot, dataclasses.replace(ws, branch=bb.name), show_progress=False)
+        for f in ("lambda_min", "lambda_max", "phi", "sigma_min_J", "lambda_min_at", "lambda_max_at", "phi_at"):
+            assert getattr(got, f) == getattr(alone, f), (bb.name, f)
+        assert got.workspace.branch == bb.name

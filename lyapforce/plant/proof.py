@@ -1552,7 +1552,10 @@ def _worst_over_branches(
             f"proved (branches proved: {done}); {BUDGET_HINT}."
         )
 
-    floor, unreachable = _worst_attained(robot, ws, em) if run_sampled else (None, ())
+    floor, unreachable, estimate = _worst_attained(robot, ws, em) if run_sampled else (None, (), None)
+    # each branch's own sampled estimate is part of the worst case's (the same points, the same
+    # refinement): handed to the branch proofs instead of being sampled again in each
+    per_branch = {b: _branch_estimate(estimate, b) for b in names} if estimate is not None else {}
     # The same branches as the sampled estimate's worst case: those found at the centre, less
     # those with a sampled point out of reach (left out, and said so). Chosen, not proved all.
     missed = [b for b in names if b in unreachable]
@@ -1567,8 +1570,8 @@ def _worst_over_branches(
     if n_workers > 1:
         kw = {"e_max": em, "x_inf": x_inf, "tol": tol, "max_boxes": max(1, max_boxes // len(names)),
               "run_sampled": run_sampled, "attained": floor, "engine": engine}
-        for b, out in zip(names, _prove_branches_forked(robot, ws, names, kw, t0 + time_limit, n_workers),
-                          strict=True):
+        for b, out in zip(names, _prove_branches_forked(robot, ws, names, kw, t0 + time_limit, n_workers,
+                                                        per_branch), strict=True):
             if isinstance(out, ProvenBounds):
                 parts.append(out)
                 continue
@@ -1610,6 +1613,7 @@ def _worst_over_branches(
                 proven_bounds(
                     robot, ws, branch=b, e_max=em, x_inf=x_inf, tol=tol, max_boxes=max_boxes - used,
                     time_limit=left, run_sampled=run_sampled, attained=floor, engine=engine,
+                    sampled=per_branch.get(b),
                 )
             )
         except ProofBudgetError as exc:
@@ -1628,23 +1632,40 @@ def _worst_over_branches(
 
 def _worst_attained(
     robot: Robot, ws: Workspace, em: float
-) -> tuple[tuple[float, float, float, float] | None, tuple[str, ...]]:
+) -> tuple[tuple[float, float, float, float] | None, tuple[str, ...], BoundsResult | None]:
     """The worst case's sampled extremes ``(λ_m, λ_M, φ, σ_min)`` over every branch (None if refused).
 
     The extremes are only a stopping rule for the branch proofs (see :func:`proven_bounds`'
-    ``attained``); second, the branches the estimate found not to reach the whole box.
+    ``attained``); second, the branches the estimate found not to reach the whole box; third,
+    the estimate itself (None if refused).
     """
     try:
         s = compute_bounds(robot, dataclasses.replace(ws, branch=WORST, e_max=em), show_progress=False)
     except SingularWorkspaceError:  # UnreachableWorkspaceError included: no branch reaches it
-        return None, ()
+        return None, (), None
     vals = (s.lambda_min_at.value if s.lambda_min_at is not None else s.lambda_min,
             s.lambda_max_at.value if s.lambda_max_at is not None else s.lambda_max,
             (s.phi_at.value if s.phi_at is not None else s.phi) / em,
             s.sigma_min_J)
     if any(v is None or not (math.isfinite(v) and v > 0) for v in vals):
-        return None, s.unreachable_branches
-    return tuple(float(v) for v in vals), s.unreachable_branches  # type: ignore[return-value]
+        return None, s.unreachable_branches, s
+    return tuple(float(v) for v in vals), s.unreachable_branches, s  # type: ignore[return-value]
+
+
+def _branch_estimate(s: BoundsResult, name: str) -> BoundsResult | None:
+    """The sampled estimate on branch ``name`` alone, taken from the worst case's estimate ``s``
+    (its entry in ``s.branches``: the values :func:`compute_bounds` gives on that branch alone,
+    which a test checks); None when ``s`` has no such entry."""
+    for bb in s.branches:
+        if bb.name != name or s.workspace is None:
+            continue
+        return dataclasses.replace(
+            s, lambda_min=bb.lambda_min, lambda_max=bb.lambda_max, phi=bb.phi, sigma_min_J=bb.sigma_min_J,
+            workspace=dataclasses.replace(s.workspace, branch=name), evaluations=bb.evaluations,
+            lambda_min_at=bb.lambda_min_at, lambda_max_at=bb.lambda_max_at, phi_at=bb.phi_at,
+            sigma_min_J_at=bb.sigma_min_J_at, branches=(bb,), unreachable_branches=(),
+        )
+    return None
 
 
 def _worst_case(
@@ -1734,14 +1755,15 @@ BUDGET_HINT = "raise max_boxes or time_limit, loosen tol, or shrink the box"
 
 
 def _prove_branch(
-    robot: Robot, branch: str, ws: Workspace, kw: dict, deadline: float, share: float
+    robot: Robot, branch: str, ws: Workspace, kw: dict, deadline: float, share: float,
+    sampled: BoundsResult | None = None,
 ) -> ProvenBounds | tuple:
     """One branch's proof in a worker: the result, or ``(error class, message, extra, partial)``."""
     left = min(deadline - time.perf_counter(), share)
     if left <= 0:
         return ("ProofBudgetError", "the time budget ran out before this branch started.", {}, None)
     try:
-        return proven_bounds(robot, ws, branch=branch, time_limit=left, **kw)
+        return proven_bounds(robot, ws, branch=branch, time_limit=left, sampled=sampled, **kw)
     except ProofError as exc:
         extra = ({"x": exc.x, "q": exc.q, "sigma": exc.sigma}
                  if isinstance(exc, ProofSingularError) else {})
@@ -1749,14 +1771,16 @@ def _prove_branch(
 
 
 def _prove_branches_forked(
-    robot: Robot, ws: Workspace, names: Sequence[str], kw: dict, deadline: float, workers: int
+    robot: Robot, ws: Workspace, names: Sequence[str], kw: dict, deadline: float, workers: int,
+    sampled: dict | None = None,
 ) -> list[ProvenBounds | tuple]:
     """The branch proofs on ``workers`` forked processes (:mod:`lyapforce.runtime.forkmap`), in order."""
     # Each branch gets its share of the time (workers × budget / branches), so that every one
     # starts and, when the budget runs out, leaves its best bounds for the worst case. The
     # workers inherit the arm; only the branch name goes to them.
     share = (deadline - time.perf_counter()) * workers / len(names)
-    return fork_map(lambda b: _prove_branch(robot, b, ws, kw, deadline, share),
+    by_branch = sampled or {}
+    return fork_map(lambda b: _prove_branch(robot, b, ws, kw, deadline, share, by_branch.get(b)),
                     [(b,) for b in names], workers=workers)
 
 
