@@ -190,6 +190,16 @@ def _fold(e: np.ndarray, ctx: Ctx) -> np.ndarray:
     return np.einsum("rcjn,jn->rcn", e, ctx.mb)
 
 
+def _in_range(*arrays: np.ndarray) -> np.ndarray:
+    """Per matrix (last axis): every value finite and at most :data:`BIG` in magnitude (the
+    range in which the rounding bounds of the module docstring hold)."""
+    ok = None
+    for a in arrays:
+        r = np.all((np.abs(a) <= BIG).reshape(-1, a.shape[-1]), axis=0)
+        ok = r if ok is None else ok & r
+    return ok
+
+
 def _mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     """Matrix product over the first two axes, broadcast over the rest (at most 3 terms a sum)."""
     out = A[:, 0:1] * B[0:1]
@@ -228,6 +238,7 @@ class BForm:
         A = np.asarray(A, dtype=float)
         m = np.zeros(A.shape + (10, ctx.N))
         m[:, :, 0, :] = A[:, :, None]
+        ctx.check(m)
         return BForm(m, np.zeros(A.shape + (ctx.N,)), ctx)
 
     @staticmethod
@@ -238,6 +249,7 @@ class BForm:
             m = np.zeros((1, 1, 10, ctx.N))
             m[0, 0, 0] = qc[k]
             m[0, 0, 1 + k] = 1.0
+            ctx.check(m)
             out.append(BForm(m, np.zeros((1, 1, ctx.N)), ctx))
         return out
 
@@ -1032,7 +1044,9 @@ def eig_bounds_mv_many(
     Cm, Cr = centre
     M = Cm.shape[2]
     S = 0.5 * (Cm + Cm.transpose(1, 0, 2))  # any symmetric float matrix serves (a guide)
-    finite = np.all(np.isfinite(S).reshape(9, M), axis=0)
+    finite = np.all(np.isfinite(S).reshape(9, M), axis=0) & _in_range(Cm, Cr, box[0], box[1])
+    for g in slopes:
+        finite &= _in_range(g[0], g[1])
     S = np.where(finite[None, None, :], S, 0.0)
     _w, Vn = np.linalg.eigh(np.moveaxis(S, -1, 0))
     V = np.moveaxis(Vn, 0, -1)  # (3, 3, M), exact floats
@@ -1116,8 +1130,9 @@ def sigma_min_lb_many(
         Lower bounds (``-inf`` where none could be proved).
     """
     Jm, Jr = box
-    M = Jm.shape[2]
-    finite = np.all(np.isfinite(Jm).reshape(9, M) & np.isfinite(Jr).reshape(9, M), axis=0)
+    finite = _in_range(Jm, Jr, centre[0], centre[1])
+    for g in slopes:
+        finite &= _in_range(g[0], g[1])
     Jm = np.where(finite[None, None], Jm, 0.0)
     # Weyl: JmᵀJm (ball, exact inputs) bounded below; ‖J' − Jm‖_F ≤ ‖Jr‖_F
     Gm = _mm(Jm.transpose(1, 0, 2), Jm)
@@ -1184,6 +1199,8 @@ def weyl_bounds_many(Am: np.ndarray, Ar: np.ndarray) -> tuple[np.ndarray, np.nda
     tuple of ndarray
         ``(lo, hi)`` (M,).
     """
+    ok = _in_range(Am, Ar)
+    Am, Ar = np.where(ok, Am, 0.0), np.where(ok, Ar, np.inf)
     S = 0.5 * (Am + Am.transpose(1, 0, 2))
     d1 = _up(_upn(np.abs(Am - S)) + Ar)
     d2 = _up(_upn(np.abs(Am.transpose(1, 0, 2) - S)) + Ar.transpose(1, 0, 2))
@@ -1193,7 +1210,8 @@ def weyl_bounds_many(Am: np.ndarray, Ar: np.ndarray) -> tuple[np.ndarray, np.nda
     r = np.minimum(fro, row)
     z = np.zeros_like(S)
     slo, shi = eig_bounds_mv_many((S, z), (S, z), [], [])
-    return _dn(slo - r), _upn(shi + r)
+    lo, hi = _dn(slo - r), _upn(shi + r)
+    return np.where(ok & np.isfinite(lo), lo, -np.inf), np.where(ok & np.isfinite(hi), hi, np.inf)
 
 
 def phi_covering(
