@@ -71,14 +71,16 @@ sphere covering in float64 numpy arrays with a batch axis, every rounding error 
 tests check each against exact rationals). Also fixed: the orthogonality defect η of the
 mean-value eigenvalue bound was ``inf`` whenever a ball of ``VᵀV − I`` straddled 0 (its square
 root was not finite), so that bound gave up on many boxes. Measured on the whole default box
-(``LYAPFORCE_CACHE=off bounds --robot ur5 --proof --json``; before = main at 36dce9c, two
-interleaved rounds, the machine shared by other sessions): before 57.6-61.6 s CPU (5038
-boxes; 37.5 s wall at load 0.1 -> 1.4 before the other sessions started, 39.7-58.9 s at load
-1.5-4.8), after 19.9-20.8 s CPU (5072 boxes; 14.5 s wall at load 1.2-1.5, 21-31 s at load
-2.4-5); with the sampled estimates cached (the default) 12.9-14.1 s CPU. The branch
-``right_down`` alone: 1909 boxes, 4.0-6 s CPU (arb engine: 18.2 s, 1879 boxes), i.e. about
-2-3 ms a box; same bounds to 8 digits. The quiet-machine wall time could not be measured
-(other sessions kept the load at 1-5); from the CPU seconds, about 7-10 s on two free cores.
+(``LYAPFORCE_CACHE=off bounds --robot ur5 --proof --json``; before = main at 36dce9c,
+interleaved rounds, the machine shared by other sessions, so CPU seconds are the comparable
+number): before 57.6-83.5 s CPU (5038 boxes; 37.5 s wall at load 0.1 -> 1.4 before the other
+sessions started, 50-59 s at load 2-4.8); after (each branch proof also reusing its entry of
+the worst case's sampled estimate) 18.2 s CPU, 11.8-15.6 s wall at load 2.8-3.3 (5072 boxes,
+λ_m 3.8 %, λ_M 2.6 %, Φ 5.0 % gaps against 4.9, 3.7, 5.0 % before); with the sampled
+estimates cached (the default) 13.8-14.2 s CPU. The branch ``right_down`` alone: 1909 boxes,
+4.0-5 s CPU (arb engine: 18-20 s, 1879 boxes), about 2-2.6 ms a box. The quiet-machine wall
+time could not be measured (other sessions kept the load at 1-5); from the CPU seconds, about
+7-9 s on two free cores.
 """
 
 from __future__ import annotations
