@@ -61,6 +61,18 @@ The proof, for a Pinocchio arm on one IK branch over the workspace box ``W``:
    set, rotated into the midpoint's eigenvectors, as for λ(B)), so that its excess over the
    centre's value is the first-order change of the eigenvalues rather than the entries' radii.
 
+**Two engines, the same mathematics.** ``ProofSettings.engine = "arb"`` evaluates every joint
+box's forms and bounds above in python-flint balls, box by box (the reference).
+``"batched"`` (the default) splits up to :data:`BATCH` open boxes at once and evaluates their
+children together in :mod:`lyapforce.plant.mrforms`: the same forms, ``B``, ``D_i``, the first
+λ and σ_min(J) bounds, the pencil test, the Frobenius bound and the covering of the sphere, in
+float64 midpoint-radius arithmetic whose rounding errors are all bounded (round to nearest;
+that module's docstring), so each enclosure still holds for every configuration of its box.
+A box whose batched evaluation fails (a value out of range, an inverse not proved) is
+evaluated in arb, or left without an enclosure and split. The enclosures of the two engines
+differ by rounding and the order of evaluation only, so their searches take nearly the same
+boxes and prove nearly the same bounds.
+
 The analytic :class:`~lyapforce.plant.robots.PointRobot` (``q = x``) is searched directly over
 boxes of ``W``. Boxes are bisected, worst first, until on each box the proven bounds of
 λ_m, λ_M and Φ are within ``tol`` (relative) of the best values actually attained (the
@@ -133,8 +145,10 @@ from lyapforce.errors import (
     SingularWorkspaceError,
     SpecError,
 )
+from lyapforce.plant import mrforms
 from lyapforce.plant.bounds import BoundsResult, compute_bounds, phi_unit
 from lyapforce.plant.intervals import (
+    _PHI_CELLS,
     ChainEvaluator,
     QMat,
     _eig_bounds,
@@ -453,10 +467,13 @@ class _ChainPlant:
 
     coordinates = "joint"
 
-    def __init__(self, robot: PinocchioRobot, branch: str, lo: np.ndarray, hi: np.ndarray) -> None:
+    def __init__(self, robot: PinocchioRobot, branch: str, lo: np.ndarray, hi: np.ndarray,
+                 batched: bool = True) -> None:
         self.robot = robot
         self.branch = branch
         self.ev = ChainEvaluator(chain_from_pinocchio(robot.model, robot.frame_id))
+        # the forms of many boxes at once in numpy (lyapforce.plant.mrforms), where the chain allows
+        self.batched = bool(batched) and self.ev.matrix_level
         self.w_lo, self.w_hi = lo, hi
         atol = tol_mod.JOINT_LIMIT_ATOL
         self.q_lo = robot.q_lower - atol
@@ -678,12 +695,85 @@ class _ChainPlant:
             pencil=pencil,
         )
 
+    def enclose_many(self, boxes: Sequence[tuple[np.ndarray, np.ndarray]]) -> list[_Enclosure | str | None]:
+        """:meth:`enclose` of each box, the forms of all of them evaluated at once.
+
+        With ``batched`` the chain's forms, ``B`` and ``D_i`` come from
+        :func:`lyapforce.plant.mrforms.forms_batch` (midpoint-radius numpy arithmetic with
+        proven rounding-error bounds, all boxes in one pass) instead of python-flint ball by
+        ball; a box whose batched evaluation fails (a value out of range, an inverse not
+        proved) is evaluated by :meth:`enclose`. The results mean the same: every enclosure
+        holds its quantity for every configuration of its box.
+        """
+        if not self.batched or len(boxes) == 0:
+            return [self.enclose(lo, hi) for lo, hi in boxes]
+        lo = np.array([b[0] for b in boxes], dtype=float).T
+        hi = np.array([b[1] for b in boxes], dtype=float).T
+        qc = 0.5 * (lo + hi)
+        h = mrforms.half_widths(lo, hi, qc)
+        be = mrforms.BatchEnclosures(mrforms.forms_batch(self.ev, qc, h), qc, h)
+        out: list[_Enclosure | str | None] = []
+        for n in range(len(boxes)):
+            if not be.good[n]:
+                out.append(self._enclose_failed(be, n, boxes[n][0], boxes[n][1]))
+                continue
+            p = be.position(n)
+            inside = True
+            miss = False
+            for i in range(3):
+                if not (up(p[i]) >= self.w_lo[i] and down(p[i]) <= self.w_hi[i]):
+                    miss = True
+                    break
+                inside = inside and down(p[i]) >= self.w_lo[i] and up(p[i]) <= self.w_hi[i]
+            if miss:
+                out.append("outside")
+                continue
+            e = be.enclosure(n)
+            out.append(_Enclosure(
+                B=e["B"], D=e["D"], J=e["J"], q_centre=qc[:, n].copy(), maps_inside=inside,
+                B_mv=e["B_mv"], J_mv=e["J_mv"], D_mv=e["D_mv"], pencil=_LazyPencil(be, n),
+            ))
+        return out
+
+    #: A box whose batched inverse of J failed with ``‖E‖ ≥`` this is not retried in arb (whose
+    #: interval inverse then also fails, measured), unless σ_min(J) at its centre is small.
+    _RETRY_E = 1.5
+
+    def _enclose_failed(self, be: mrforms.BatchEnclosures, n: int, lo: np.ndarray, hi: np.ndarray
+                        ) -> _Enclosure | str | None:
+        """A box of a batch whose batched evaluation failed: ``"outside"`` when its (valid)
+        position enclosure already misses W, None (no enclosure, the box is split) when the
+        inverse of J was far from provable, else :meth:`enclose` in arb."""
+        if be.position_ok[n]:
+            p = be.position(n)
+            if any(not (up(p[i]) >= self.w_lo[i] and down(p[i]) <= self.w_hi[i]) for i in range(3)):
+                return "outside"
+        if be.ctx.inv_e[n] >= self._RETRY_E:
+            Jc = be.out["J"].m[:, :, 0, n]
+            if np.all(np.isfinite(Jc)):
+                sv = np.linalg.svd(Jc, compute_uv=False)
+                if sv[-1] >= 2.0 * tol_mod.SIGMA_MIN_J_THRESHOLD:
+                    return None
+        return self.enclose(lo, hi)
+
     def split_weights(self, enc: _Enclosure | None, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """Edge lengths weighted by how far each joint moves the operational point."""
         if enc is None:
             return hi - lo
         Jm = np.array([[float(enc.J[i, j].mid()) for j in range(3)] for i in range(3)])
         return (hi - lo) * (np.linalg.norm(Jm, axis=0) + 1e-3)
+
+
+class _LazyPencil:
+    """The pencil test's forms ``(J, B_Q)`` of one box of a batch, converted to arb when unpacked."""
+
+    __slots__ = ("be", "n")
+
+    def __init__(self, be: mrforms.BatchEnclosures, n: int) -> None:
+        self.be, self.n = be, n
+
+    def __iter__(self):  # noqa: ANN204
+        return iter((self.be.qmat("J", self.n), self.be.qmat("M", self.n)))
 
 
 class _PointPlant:
@@ -717,6 +807,9 @@ class _PointPlant:
         for j in range(3):
             B[j, j] = self.m[j] + sum((t2[i] * float(self.w[j, i]) for i in range(3)), arb(0))
         return B
+
+    def enclose_many(self, boxes: Sequence[tuple[np.ndarray, np.ndarray]]) -> list[_Enclosure]:
+        return [self.enclose(lo, hi) for lo, hi in boxes]
 
     def enclose(self, lo: np.ndarray, hi: np.ndarray) -> _Enclosure:
         t = [hull(lo[i], hi[i]) - float(self.s[i]) for i in range(3)]
@@ -860,6 +953,13 @@ class ProofSettings:
         one; default: one per branch; 1: one after the other here). Side by side, each branch
         gets ``workers / branches`` of the time budget and ``1 / branches`` of the box budget,
         and all end by the one deadline.
+    engine : str
+        How a Pinocchio arm's joint boxes are enclosed: ``"batched"`` (default) evaluates the
+        second-order forms of :data:`BATCH` boxes at once in midpoint-radius numpy arithmetic
+        with proven rounding-error bounds (:mod:`lyapforce.plant.mrforms`); ``"arb"``, the
+        reference, one box at a time in python-flint balls. Both are rigorous; their
+        enclosures differ only by rounding and the order of evaluation (the batched ones a
+        few per cent wider), so the searches may take slightly different boxes.
     """
 
     tol: float = DEFAULT_TOL
@@ -867,6 +967,7 @@ class ProofSettings:
     time_limit: float = DEFAULT_TIME_LIMIT
     run_sampled: bool = True
     workers: int | None = None
+    engine: str = "batched"
 
 
 def proven_bounds(
@@ -937,16 +1038,18 @@ def proven_bounds(
     """
     _opts = merged_options(ProofSettings, options, settings, owner='proven_bounds')
     tol, max_boxes, time_limit, run_sampled = _opts.tol, _opts.max_boxes, _opts.time_limit, _opts.run_sampled
+    engine = _check_engine(_opts.engine)
     t0 = time.perf_counter()
     ws, xi, ball_inside = _validated_inputs(workspace, branch, e_max, x_inf, tol, time_limit, max_boxes)
     tol = _check_tol(tol)
     if ws.branch == WORST and isinstance(robot, PinocchioRobot):
         return _worst_over_branches(
             robot, ws, em=ws.e_max, x_inf=x_inf, tol=tol, max_boxes=max_boxes, t0=t0,
-            time_limit=float(time_limit), run_sampled=run_sampled, workers=_opts.workers,
+            time_limit=float(time_limit), run_sampled=run_sampled, workers=_opts.workers, engine=engine,
         )
-    plant = _plant_for(robot, ws)
-    s = _Search(robot=robot, plant=plant, ws=ws, tol=tol, t0=t0, x_inf=xi, ball_inside=ball_inside)
+    plant = _plant_for(robot, ws, batched=engine == "batched")
+    s = _Search(robot=robot, plant=plant, ws=ws, tol=tol, t0=t0, x_inf=xi, ball_inside=ball_inside,
+                batch=BATCH if getattr(plant, "batched", False) else 1)
     _seed_attained(s, sampled, run_sampled, attained)
     done = _branch_and_bound(s, max_boxes, float(time_limit))
     return _assemble(s, done)
@@ -985,14 +1088,25 @@ def _validated_inputs(
     return ws, xi, ball_inside
 
 
-def _plant_for(robot: Robot, ws: Workspace) -> _ChainPlant | _PointPlant:
+#: Open boxes split together by the batched engine (their children enclosed in one pass).
+BATCH = 32
+_ENGINES = ("batched", "arb")
+
+
+def _check_engine(engine: str) -> str:
+    if engine not in _ENGINES:
+        raise SpecError("engine", f"must be one of {', '.join(_ENGINES)}, got {engine!r}.")
+    return engine
+
+
+def _plant_for(robot: Robot, ws: Workspace, batched: bool = True) -> _ChainPlant | _PointPlant:
     """Step 2: the searched plant for one branch (``ws.branch``) — joint boxes, or boxes of W for the point model."""
     lo = np.asarray(ws.lower, dtype=float)
     hi = np.asarray(ws.upper, dtype=float)
     if isinstance(robot, PointRobot):
         return _PointPlant(robot, lo, hi)
     if isinstance(robot, PinocchioRobot):
-        return _ChainPlant(robot, ws.branch, lo, hi)
+        return _ChainPlant(robot, ws.branch, lo, hi, batched=batched)
     raise RobotModelError(
         f"proven bounds need a Pinocchio model or the point model, got {type(robot).__name__}."
     )
@@ -1019,6 +1133,8 @@ class _Search:
     sampled: BoundsResult | None = None
     notes: list[str] = field(default_factory=list)
     count: int = 0
+    batch: int = 1  # open boxes split together (their children's enclosures computed at once)
+    phi_pending: list = field(default_factory=list)  # (box, target) whose covering is deferred
 
 
 def _seed_attained(
@@ -1090,15 +1206,53 @@ def _attain_phi(s: _Search, b: _Box) -> float:
 
 def _evaluate(s: _Search, b: _Box) -> bool:
     """Bound the box; False when it certainly misses the workspace."""
-    att, tol = s.att, s.tol
-    s.count += 1
-    if not b.maps_inside:
-        # (inside a box whose whole image lies in W, the contraction has nothing to cut)
-        shrunk = s.plant.contract(b.lo, b.hi)
-        if shrunk is None:
-            return False
-        b.lo, b.hi = shrunk
-    enc = s.plant.enclose(b.lo, b.hi)
+    return _evaluate_many(s, [b])[0]
+
+
+def _evaluate_many(s: _Search, boxes: Sequence[_Box]) -> list[bool]:
+    """:func:`_evaluate` of each box, their enclosures computed together (``plant.enclose_many``)."""
+    keep = []
+    for b in boxes:
+        s.count += 1
+        if not b.maps_inside:
+            # (inside a box whose whole image lies in W, the contraction has nothing to cut)
+            shrunk = s.plant.contract(b.lo, b.hi)
+            if shrunk is None:
+                continue
+            b.lo, b.hi = shrunk
+        keep.append(b)
+    many = getattr(s.plant, "enclose_many", None)
+    encs = (many([(b.lo, b.hi) for b in keep]) if many is not None
+            else [s.plant.enclose(b.lo, b.hi) for b in keep])
+    ok: dict[int, bool] = {}
+    pending = []
+    for b, enc in zip(keep, encs, strict=True):
+        first = _bound_box_first(s, b, enc)
+        if first is None:
+            pending.append(b)
+        else:
+            ok[id(b)] = first
+    _pencil_many(s, pending)
+    for b in pending:
+        ok[id(b)] = _bound_box_rest(s, b)
+    _phi_covers(s)
+    return [ok.get(id(b), False) for b in boxes]
+
+
+def _bound_box(s: _Search, b: _Box, enc: _Enclosure | str | None) -> bool:
+    """The bounds of one box from its enclosure; False when it certainly misses the workspace."""
+    first = _bound_box_first(s, b, enc)
+    if first is not None:
+        return first
+    _pencil_many(s, [b])
+    out = _bound_box_rest(s, b)
+    _phi_covers(s)
+    return out
+
+
+def _bound_box_first(s: _Search, b: _Box, enc: _Enclosure | str | None) -> bool | None:
+    """The first bounds of a box (λ from B, σ_min(J)): False (misses W), True (finished), or
+    None when the pencil test (:func:`_pencil_many`) and :func:`_bound_box_rest` follow."""
     if isinstance(enc, str):
         return False
     b.enc = enc
@@ -1106,19 +1260,57 @@ def _evaluate(s: _Search, b: _Box) -> bool:
     if enc is None:
         _sigma_check(s, b)
         return True
-    if enc.B_mv is not None:
-        b.lam_min, b.lam_max = _eig_bounds_mv(enc.B, *enc.B_mv)
+    if isinstance(enc.pencil, _LazyPencil):
+        # the batch's bounds, all boxes at once (the pencil test sharpens λ next)
+        lo, hi = enc.pencil.be.lambda_bounds()
+        b.lam_min, b.lam_max = float(lo[enc.pencil.n]), float(hi[enc.pencil.n])
+        b.sigma = float(enc.pencil.be.sigma_bounds()[enc.pencil.n])
     else:
-        b.lam_min, b.lam_max = _eig_bounds(enc.B)
-    b.sigma = _sigma_min_lb_mv(enc.J, *enc.J_mv) if enc.J_mv is not None else _sigma_min_lb(enc.J)
+        if enc.B_mv is not None:
+            b.lam_min, b.lam_max = _eig_bounds_mv(enc.B, *enc.B_mv)
+        else:
+            b.lam_min, b.lam_max = _eig_bounds(enc.B)
+        b.sigma = _sigma_min_lb_mv(enc.J, *enc.J_mv) if enc.J_mv is not None else _sigma_min_lb(enc.J)
     _sigma_check(s, b)
-    # The sharper (costlier) bounds only where they can finish the box: a box whose
-    # σ_min(J) is not proved positive, or whose λ bounds stay outside the tolerance, is
-    # split anyway, and keeps the direct bounds (valid, only looser).
-    if b.sigma > 0.0 and enc.pencil is not None and enc.B_mv is not None:
-        targets = (att.lam_min * (1.0 - tol), att.lam_max * (1.0 + tol))
-        b.lam_min, b.lam_max = _pencil_bounds(enc.pencil, b.lam_min, b.lam_max, enc.B_mv[0], targets)
-    b.phi = _phi_frobenius(enc.D)
+    return None
+
+
+def _pencil_many(s: _Search, boxes: Sequence[_Box]) -> None:
+    """Sharpen λ of the boxes by the inverse-free pencil test (:func:`~lyapforce.plant.intervals._pencil_bounds`).
+
+    The sharper (costlier) bounds only where they can finish the box: a box whose σ_min(J) is
+    not proved positive is split anyway, and keeps the direct bounds (valid, only looser).
+    Boxes of one batch of the batched engine are tested together
+    (:meth:`lyapforce.plant.mrforms.BatchEnclosures.sharpen_pencil`).
+    """
+    att, tol = s.att, s.tol
+    targets = (att.lam_min * (1.0 - tol), att.lam_max * (1.0 + tol))
+    groups: dict[int, list[_Box]] = {}
+    for b in boxes:
+        enc = b.enc
+        if not (b.sigma > 0.0 and enc.pencil is not None and enc.B_mv is not None):
+            continue
+        if isinstance(enc.pencil, _LazyPencil):
+            groups.setdefault(id(enc.pencil.be), []).append(b)
+        else:
+            b.lam_min, b.lam_max = _pencil_bounds(enc.pencil, b.lam_min, b.lam_max, enc.B_mv[0], targets)
+    for group in groups.values():
+        be = group[0].enc.pencil.be
+        lo, hi = be.sharpen_pencil([b.enc.pencil.n for b in group], np.array([b.lam_min for b in group]),
+                                   np.array([b.lam_max for b in group]), targets)
+        for b, a, c in zip(group, lo.tolist(), hi.tolist(), strict=True):
+            # never looser than the direct bounds (the batched test only proves, or keeps them)
+            b.lam_min, b.lam_max = max(b.lam_min, a), min(b.lam_max, c)
+
+
+def _bound_box_rest(s: _Search, b: _Box) -> bool:
+    """Φ of a box after its λ and σ bounds (:func:`_bound_box_first`, :func:`_pencil_many`)."""
+    att, tol = s.att, s.tol
+    enc = b.enc
+    if isinstance(enc.pencil, _LazyPencil):
+        b.phi = float(enc.pencil.be.phi_frobenius()[enc.pencil.n])
+    else:
+        b.phi = _phi_frobenius(enc.D)
     if b.phi > att.phi:
         _attain_phi(s, b)
     target = att.phi * (1.0 + tol) if att.phi > 0 else 0.0
@@ -1137,8 +1329,27 @@ def _evaluate(s: _Search, b: _Box) -> bool:
     guide = _attain_phi(s, b)
     if not math.isfinite(guide):
         guide = _phi_mid(enc.D)
-    b.phi = min(b.phi, _phi_ub(enc.D, target, guide, enc.D_mv))
+    if isinstance(enc.pencil, _LazyPencil):
+        # the covering of the batch's boxes together (_phi_covers); the same pre-check as _phi_ub:
+        # when φ of the centre plus half the radius already exceeds the target, it cannot pay off
+        if guide + 0.5 * enc.pencil.be.phi_radius(enc.pencil.n) <= target:
+            s.phi_pending.append((b, target))
+        return True
+    b.phi = min(b.phi, _phi_ub(enc.D, target, guide, enc.D_mv, batched=s.batch > 1))
     return True
+
+
+def _phi_covers(s: _Search) -> None:
+    """The sphere coverings deferred by :func:`_bound_box_rest`, each batch's boxes at once."""
+    groups: dict[int, list] = {}
+    for b, target in s.phi_pending:
+        groups.setdefault(id(b.enc.pencil.be), []).append((b, target))
+    s.phi_pending.clear()
+    for group in groups.values():
+        be = group[0][0].enc.pencil.be
+        got = be.phi_cover([b.enc.pencil.n for b, _ in group], np.array([t for _, t in group]), _PHI_CELLS)
+        for (b, _), v in zip(group, got.tolist(), strict=True):
+            b.phi = min(b.phi, v)
 
 
 def _sigma_check(s: _Search, b: _Box) -> None:
@@ -1239,10 +1450,28 @@ def _branch_and_bound(s: _Search, max_boxes: int, time_limit: float) -> list[_Bo
                 f"near x = {_fmt(plant.centre(b.lo, b.hi)[1])} m; loosen tol.",
                 partial=_partial(s, rest),
             )
-        a1, b1, a2, b2 = _split(plant, b)
-        for clo, chi in ((a1, b1), (a2, b2)):
-            c = _Box(clo, chi, maps_inside=b.enc is not None and b.enc.maps_inside, phi_dir=b.phi_dir)
-            if _evaluate(s, c):
+        # Split this box and, with it, up to BATCH - 1 more of the worst open boxes (each of
+        # which would be split anyway): their children's enclosures are computed together.
+        group = [b]
+        room = max(1, min(s.batch, (max_boxes - s.count) // 2))
+        while heap and len(group) < room:
+            _, _, g = heapq.heappop(heap)
+            if _excess(g, att, tol) <= 0.0:
+                done.append(g)
+                continue
+            if float(np.max(g.hi - g.lo)) < min_width:
+                heapq.heappush(heap, (-_excess(g, att, tol), serial, g))
+                serial += 1
+                break
+            group.append(g)
+        children = []
+        for g in group:
+            a1, b1, a2, b2 = _split(plant, g)
+            for clo, chi in ((a1, b1), (a2, b2)):
+                children.append(_Box(clo, chi, maps_inside=g.enc is not None and g.enc.maps_inside,
+                                     phi_dir=g.phi_dir))
+        for c, kept in zip(children, _evaluate_many(s, children), strict=True):
+            if kept:
                 serial += 1
                 heapq.heappush(heap, (-_excess(c, att, tol), serial, c))
     if not done:
@@ -1292,6 +1521,7 @@ def _worst_over_branches(
     time_limit: float,
     run_sampled: bool,
     workers: int | None = None,
+    engine: str = "batched",
 ) -> ProvenBounds:
     """``branch="worst"``: prove each branch reachable at the box centre, keep the worst case.
 
@@ -1322,7 +1552,10 @@ def _worst_over_branches(
             f"proved (branches proved: {done}); {BUDGET_HINT}."
         )
 
-    floor, unreachable = _worst_attained(robot, ws, em) if run_sampled else (None, ())
+    floor, unreachable, estimate = _worst_attained(robot, ws, em) if run_sampled else (None, (), None)
+    # each branch's own sampled estimate is part of the worst case's (the same points, the same
+    # refinement): handed to the branch proofs instead of being sampled again in each
+    per_branch = {b: _branch_estimate(estimate, b) for b in names} if estimate is not None else {}
     # The same branches as the sampled estimate's worst case: those found at the centre, less
     # those with a sampled point out of reach (left out, and said so). Chosen, not proved all.
     missed = [b for b in names if b in unreachable]
@@ -1336,9 +1569,9 @@ def _worst_over_branches(
     budget_out: list[tuple[str, str, ProvenBounds | None]] = []
     if n_workers > 1:
         kw = {"e_max": em, "x_inf": x_inf, "tol": tol, "max_boxes": max(1, max_boxes // len(names)),
-              "run_sampled": run_sampled, "attained": floor}
-        for b, out in zip(names, _prove_branches_forked(robot, ws, names, kw, t0 + time_limit, n_workers),
-                          strict=True):
+              "run_sampled": run_sampled, "attained": floor, "engine": engine}
+        for b, out in zip(names, _prove_branches_forked(robot, ws, names, kw, t0 + time_limit, n_workers,
+                                                        per_branch), strict=True):
             if isinstance(out, ProvenBounds):
                 parts.append(out)
                 continue
@@ -1379,7 +1612,8 @@ def _worst_over_branches(
             parts.append(
                 proven_bounds(
                     robot, ws, branch=b, e_max=em, x_inf=x_inf, tol=tol, max_boxes=max_boxes - used,
-                    time_limit=left, run_sampled=run_sampled, attained=floor,
+                    time_limit=left, run_sampled=run_sampled, attained=floor, engine=engine,
+                    sampled=per_branch.get(b),
                 )
             )
         except ProofBudgetError as exc:
@@ -1398,23 +1632,40 @@ def _worst_over_branches(
 
 def _worst_attained(
     robot: Robot, ws: Workspace, em: float
-) -> tuple[tuple[float, float, float, float] | None, tuple[str, ...]]:
+) -> tuple[tuple[float, float, float, float] | None, tuple[str, ...], BoundsResult | None]:
     """The worst case's sampled extremes ``(λ_m, λ_M, φ, σ_min)`` over every branch (None if refused).
 
     The extremes are only a stopping rule for the branch proofs (see :func:`proven_bounds`'
-    ``attained``); second, the branches the estimate found not to reach the whole box.
+    ``attained``); second, the branches the estimate found not to reach the whole box; third,
+    the estimate itself (None if refused).
     """
     try:
         s = compute_bounds(robot, dataclasses.replace(ws, branch=WORST, e_max=em), show_progress=False)
     except SingularWorkspaceError:  # UnreachableWorkspaceError included: no branch reaches it
-        return None, ()
+        return None, (), None
     vals = (s.lambda_min_at.value if s.lambda_min_at is not None else s.lambda_min,
             s.lambda_max_at.value if s.lambda_max_at is not None else s.lambda_max,
             (s.phi_at.value if s.phi_at is not None else s.phi) / em,
             s.sigma_min_J)
     if any(v is None or not (math.isfinite(v) and v > 0) for v in vals):
-        return None, s.unreachable_branches
-    return tuple(float(v) for v in vals), s.unreachable_branches  # type: ignore[return-value]
+        return None, s.unreachable_branches, s
+    return tuple(float(v) for v in vals), s.unreachable_branches, s  # type: ignore[return-value]
+
+
+def _branch_estimate(s: BoundsResult, name: str) -> BoundsResult | None:
+    """The sampled estimate on branch ``name`` alone, taken from the worst case's estimate ``s``
+    (its entry in ``s.branches``: the values :func:`compute_bounds` gives on that branch alone,
+    which a test checks); None when ``s`` has no such entry."""
+    for bb in s.branches:
+        if bb.name != name or s.workspace is None:
+            continue
+        return dataclasses.replace(
+            s, lambda_min=bb.lambda_min, lambda_max=bb.lambda_max, phi=bb.phi, sigma_min_J=bb.sigma_min_J,
+            workspace=dataclasses.replace(s.workspace, branch=name), evaluations=bb.evaluations,
+            lambda_min_at=bb.lambda_min_at, lambda_max_at=bb.lambda_max_at, phi_at=bb.phi_at,
+            sigma_min_J_at=bb.sigma_min_J_at, branches=(bb,), unreachable_branches=(),
+        )
+    return None
 
 
 def _worst_case(
@@ -1504,14 +1755,15 @@ BUDGET_HINT = "raise max_boxes or time_limit, loosen tol, or shrink the box"
 
 
 def _prove_branch(
-    robot: Robot, branch: str, ws: Workspace, kw: dict, deadline: float, share: float
+    robot: Robot, branch: str, ws: Workspace, kw: dict, deadline: float, share: float,
+    sampled: BoundsResult | None = None,
 ) -> ProvenBounds | tuple:
     """One branch's proof in a worker: the result, or ``(error class, message, extra, partial)``."""
     left = min(deadline - time.perf_counter(), share)
     if left <= 0:
         return ("ProofBudgetError", "the time budget ran out before this branch started.", {}, None)
     try:
-        return proven_bounds(robot, ws, branch=branch, time_limit=left, **kw)
+        return proven_bounds(robot, ws, branch=branch, time_limit=left, sampled=sampled, **kw)
     except ProofError as exc:
         extra = ({"x": exc.x, "q": exc.q, "sigma": exc.sigma}
                  if isinstance(exc, ProofSingularError) else {})
@@ -1519,14 +1771,16 @@ def _prove_branch(
 
 
 def _prove_branches_forked(
-    robot: Robot, ws: Workspace, names: Sequence[str], kw: dict, deadline: float, workers: int
+    robot: Robot, ws: Workspace, names: Sequence[str], kw: dict, deadline: float, workers: int,
+    sampled: dict | None = None,
 ) -> list[ProvenBounds | tuple]:
     """The branch proofs on ``workers`` forked processes (:mod:`lyapforce.runtime.forkmap`), in order."""
     # Each branch gets its share of the time (workers × budget / branches), so that every one
     # starts and, when the budget runs out, leaves its best bounds for the worst case. The
     # workers inherit the arm; only the branch name goes to them.
     share = (deadline - time.perf_counter()) * workers / len(names)
-    return fork_map(lambda b: _prove_branch(robot, b, ws, kw, deadline, share),
+    by_branch = sampled or {}
+    return fork_map(lambda b: _prove_branch(robot, b, ws, kw, deadline, share, by_branch.get(b)),
                     [(b,) for b in names], workers=workers)
 
 
