@@ -27,7 +27,13 @@ from flint import arb
 from lyapforce.plant import mrforms as mf
 from lyapforce.plant import proof
 from lyapforce.plant.bounds import compute_bounds
-from lyapforce.plant.intervals import ChainEvaluator, QMat, chain_from_pinocchio, hull
+from lyapforce.plant.intervals import (
+    ChainEvaluator,
+    QMat,
+    chain_from_pinocchio,
+    hull,
+    qmat_of_batch,
+)
 from lyapforce.plant.robots import panda, puma560, ur5
 from lyapforce.spec import Workspace
 
@@ -327,7 +333,7 @@ def test_pencil_forms_convert_to_arb_forms_holding_points():
     lo, hi, qc, h = _boxes(robot, 2, 5)
     be = mf.BatchEnclosures(mf.forms_batch(ev, qc, h), qc, h)
     for n in range(2):
-        Jf, Mf = be.qmat("J", n), be.qmat("M", n)
+        Jf, Mf = qmat_of_batch(be, "J", n), qmat_of_batch(be, "M", n)
         JE, ME = Jf.enclosure(), Mf.enclosure()
         for c in np.ndindex(2, 2, 2):
             q = lo[:, n] + (hi[:, n] - lo[:, n]) * np.array(c)

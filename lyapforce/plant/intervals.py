@@ -59,7 +59,7 @@ from lyapforce.plant.bounds import phi_unit
 
 __all__ = [
     "Chain", "chain_from_pinocchio", "ChainEvaluator", "Kinematics", "ToolKinematics", "DNum", "DMat", "jet",
-    "QMat",
+    "QMat", "qmat_of_batch",
 ]
 
 Vec = list  # a list of three arb balls
@@ -1032,6 +1032,14 @@ class QMat:
         r = (-(Y * self.r * Y) + Y * (L * Y * S + S * Y * L + S * Y * S) * Y
              - E * E * E * (eye + E).inv() * Y)
         return self._new(Y, l, p, r)
+
+
+def qmat_of_batch(batch, name: str, n: int) -> QMat:  # noqa: ANN001 - mrforms.BatchEnclosures
+    """Form ``name`` of box ``n`` of a batched evaluation (:mod:`lyapforce.plant.mrforms`) as a
+    :class:`QMat` (its exact coefficients and its remainder ball, converted exactly)."""
+    qc, Q, c, l, p, r = batch.qmat_parts(name, n)  # noqa: E741
+    ctx = QMat.variables(qc, Q)[0].ctx
+    return QMat(c, l, p, r, ctx)
 
 
 def _qmat_from_entries(rows: list[list]) -> QMat:

@@ -884,19 +884,19 @@ class BatchEnclosures:
             out.append(np.where(active, good, bound))
         return out[0], out[1]
 
-    def qmat(self, name: str, n: int):  # noqa: ANN201 - QMat
-        """Form ``name`` (``"J"``, ``"M"``, ...) of box ``n`` as an arb :class:`~lyapforce.plant.intervals.QMat`."""
-        from lyapforce.plant.intervals import QMat
-
+    def qmat_parts(self, name: str, n: int) -> tuple:
+        """Form ``name`` (``"J"``, ``"M"``, ...) of box ``n`` as arb parts ``(centre, variables
+        (Q_c, Q), c, l, p, r)``: what :func:`lyapforce.plant.intervals.qmat_of_batch` makes a
+        :class:`~lyapforce.plant.intervals.QMat` of (this module imports nothing of it)."""
         F = self.out[name]
         Q = [arb(float(self.qc[k, n]), float(self.h[k, n])) for k in range(3)]
-        ctx = QMat.variables([arb(float(self.qc[k, n])) for k in range(3)], Q)[0].ctx
+        qc = [arb(float(self.qc[k, n])) for k in range(3)]
         c = _arb_matrix(F.m[:, :, 0, n], None)
         l = [_arb_matrix(F.m[:, :, 1 + k, n], None) for k in range(3)]  # noqa: E741
         p = [_arb_matrix(F.m[:, :, 4 + j, n], None) for j in range(6)]
         rr = F.rr[:, :, n]
         r = _arb_matrix(np.zeros_like(rr), rr)
-        return QMat(c, l, p, r, ctx)
+        return qc, Q, c, l, p, r
 
 
 def half_widths(lo: np.ndarray, hi: np.ndarray, qc: np.ndarray) -> np.ndarray:

@@ -163,6 +163,7 @@ from lyapforce.plant.intervals import (
     chain_from_pinocchio,
     down,
     hull,
+    qmat_of_batch,
     up,
 )
 from lyapforce.plant.robots import PinocchioRobot, PointRobot, Robot
@@ -773,7 +774,7 @@ class _LazyPencil:
         self.be, self.n = be, n
 
     def __iter__(self):  # noqa: ANN204
-        return iter((self.be.qmat("J", self.n), self.be.qmat("M", self.n)))
+        return iter((qmat_of_batch(self.be, "J", self.n), qmat_of_batch(self.be, "M", self.n)))
 
 
 class _PointPlant:
