@@ -109,6 +109,21 @@ def _c_coords(lib, R, p, twist):
 
 
 
+def _plant6(arm, task):  # noqa: ANN001, ANN202 - the plane's force at x and q̈ = ABA(q, q̇, τ − J_xᵀ f)
+    model, data = arm.model, arm.model.createData()
+    n6 = np.concatenate([task.n_p, np.zeros(3)])
+
+    def contact(x):
+        pen = float(task.n_p @ (x[:3] - task.x0p))
+        return task.k * pen * n6 if pen > 0.0 else np.zeros(6)
+
+    def accel(q, qd, tau):
+        Jx = arm.jacobian_x(q)
+        return np.array(pin.aba(model, data, q, qd, tau - Jx.T @ contact(arm.coords(q))))
+
+    return contact, accel
+
+
 def _rk4(accel, q, qd, tau, h):  # noqa: ANN001, ANN202 - one RK4 step of q̈ = accel(q, q̇, τ), τ held
     a1 = accel(q, qd, tau)
     a2 = accel(q + 0.5 * h * qd, qd + 0.5 * h * a1, tau)
@@ -263,16 +278,7 @@ def test_the_exported_controller_closes_the_loop_of_the_six_joint_arm(lib, run6,
     ref = simulate_arm6(problem, run6.gains, arm=arm, engine="python", duration=duration, sample_period=T,
                         record_every=1)
     task = _task6(problem, arm, ref.summary.branch, Arm6RunOptions())
-    model, data = arm.model, arm.model.createData()
-    n6 = np.concatenate([task.n_p, np.zeros(3)])
-
-    def contact(x):
-        pen = float(task.n_p @ (x[:3] - task.x0p))
-        return task.k * pen * n6 if pen > 0.0 else np.zeros(6)
-
-    def accel(q, qd, tau):
-        Jx = arm.jacobian_x(q)
-        return np.array(pin.aba(model, data, q, qd, tau - Jx.T @ contact(arm.coords(q))))
+    contact, accel = _plant6(arm, task)
 
     state = ctypes.create_string_buffer(lib.w_size())
     lib.w_reset(state)
@@ -345,16 +351,7 @@ def test_the_exported_python_controller_replays_the_six_joint_digital_loop(run6,
     ref = simulate_arm6(problem, gains, arm=arm, engine="python", duration=duration, sample_period=T,
                         record_every=1, scenario="unplanned")
     task = _task6(problem, arm, ref.summary.branch, Arm6RunOptions(scenario="unplanned"), problem.controller)
-    model, data = arm.model, arm.model.createData()
-    n6 = np.concatenate([task.n_p, np.zeros(3)])
-
-    def contact(x):
-        pen = float(task.n_p @ (x[:3] - task.x0p))
-        return task.k * pen * n6 if pen > 0.0 else np.zeros(6)
-
-    def accel(q, qd, tau):
-        Jx = arm.jacobian_x(q)
-        return np.array(pin.aba(model, data, q, qd, tau - Jx.T @ contact(arm.coords(q))))
+    contact, accel = _plant6(arm, task)
 
     params, state = mod.certified_params(), mod.State()
     q, qd = task.q0.copy(), np.zeros(6)
@@ -379,6 +376,6 @@ def test_the_exported_python_controller_replays_the_six_joint_digital_loop(run6,
     np.testing.assert_allclose(np.array(xds), ref.x_d, rtol=0, atol=1e-12)
     np.testing.assert_allclose(np.array(ws), ref.force_integral, rtol=0, atol=1e-9)
     # the run touched the plane after free space, so the gate and the ramp were both exercised
-    fn = ref.f_measured @ n6
+    fn = ref.f_measured @ np.concatenate([task.n_p, np.zeros(3)])
     assert fn[0] == 0.0 and fn.max() > 1.0
     assert float(np.linalg.norm(ref.x_d[0] - ref.x_d[-1])) > 0.01

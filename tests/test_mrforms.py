@@ -203,6 +203,17 @@ def test_inverse_form_holds_exactly_at_points(seed):
             _assert_holds(Z, n, dq, _inv_exact(_members(X, n, dq, rng)))
 
 
+def _ur5_batch(seed: int, N: int):  # noqa: ANN202 - N random UR5 joint boxes of half-width 2-8 mrad, evaluated
+    robot = ur5()
+    ev = ChainEvaluator(chain_from_pinocchio(robot.model, robot.frame_id))
+    rng = np.random.default_rng(seed)
+    qc = robot.reference_q[:, None] + rng.uniform(-0.3, 0.3, (3, N))
+    hw = rng.uniform(0.002, 0.008, (3, N))
+    lo, hi = qc - hw, qc + hw
+    h = mf.half_widths(lo, hi, qc)
+    return robot, ev, qc, h, mf.BatchEnclosures(mf.forms_batch(ev, qc, h), qc, h), lo, hi
+
+
 def test_values_beyond_big_are_refused_not_bounded():
     ctx = mf.Ctx(np.full((3, 2), 0.01))
     m = np.zeros((3, 3, 10, 2))
@@ -415,15 +426,8 @@ def test_batched_phi_covering_bounds_pinocchio_phi_and_matches_the_arb_covering(
     from lyapforce.plant.bounds import phi_unit
     from lyapforce.plant.intervals import _phi_frobenius, _phi_ub
 
-    robot = ur5()
-    ev = ChainEvaluator(chain_from_pinocchio(robot.model, robot.frame_id))
-    rng = np.random.default_rng(8)
     N = 4
-    qc = robot.reference_q[:, None] + rng.uniform(-0.3, 0.3, (3, N))
-    hw = rng.uniform(0.002, 0.008, (3, N))
-    lo, hi = qc - hw, qc + hw
-    h = mf.half_widths(lo, hi, qc)
-    be = mf.BatchEnclosures(mf.forms_batch(ev, qc, h), qc, h)
+    robot, ev, qc, h, be, lo, hi = _ur5_batch(seed=8, N=N)
     for n in range(N):
         e = be.enclosure(n)
         D, mv = e["D"], e["D_mv"]
@@ -551,15 +555,8 @@ def test_covering_of_many_boxes_bounds_each_as_its_own_covering_does():
     from lyapforce.plant.bounds import phi_unit
     from lyapforce.plant.intervals import _PHI_CELLS
 
-    robot = ur5()
-    ev = ChainEvaluator(chain_from_pinocchio(robot.model, robot.frame_id))
-    rng = np.random.default_rng(15)
     N = 5
-    qc = robot.reference_q[:, None] + rng.uniform(-0.3, 0.3, (3, N))
-    hw = rng.uniform(0.002, 0.008, (3, N))
-    lo, hi = qc - hw, qc + hw
-    h = mf.half_widths(lo, hi, qc)
-    be = mf.BatchEnclosures(mf.forms_batch(ev, qc, h), qc, h)
+    robot, ev, qc, h, be, lo, hi = _ur5_batch(seed=15, N=N)
     ns = [n for n in range(N) if be.good[n]]
     guides = []
     for n in ns:
