@@ -1036,7 +1036,22 @@ class QMat:
 
 def qmat_of_batch(batch, name: str, n: int) -> QMat:  # noqa: ANN001 - mrforms.BatchEnclosures
     """Form ``name`` of box ``n`` of a batched evaluation (:mod:`lyapforce.plant.mrforms`) as a
-    :class:`QMat` (its exact coefficients and its remainder ball, converted exactly)."""
+    :class:`QMat` (its exact coefficients and its remainder ball, converted exactly).
+
+    Parameters
+    ----------
+    batch : BatchEnclosures
+        :class:`lyapforce.plant.mrforms.BatchEnclosures` of the boxes.
+    name : str
+        The form: ``"J"``, ``"M"``, ... (the keys of the batch's forms).
+    n : int
+        The box's index in the batch.
+
+    Returns
+    -------
+    QMat
+        The same form over the same box, in arb balls.
+    """
     qc, Q, c, l, p, r = batch.qmat_parts(name, n)  # noqa: E741
     ctx = QMat.variables(qc, Q)[0].ctx
     return QMat(c, l, p, r, ctx)
