@@ -398,14 +398,8 @@ class Arm6:
             Joint angles (rad) and speeds (rad/s).
         """
         q, qd = np.atleast_2d(np.asarray(q, dtype=float)), np.atleast_2d(np.asarray(qd, dtype=float))
-        crba = _pin().crba
-        Jx = np.empty((len(q), 6, 6))
-        M = np.empty((len(q), 6, 6))
-        for i, qi in enumerate(q):
-            Jx[i] = self.jacobian_x(qi)
-            M[i] = crba(self.model, self.data, qi)
-        lo = np.tril_indices(6, -1)
-        M[:, lo[0], lo[1]] = M[:, lo[1], lo[0]]  # crba fills the upper triangle
+        Jx = np.stack([self.jacobian_x(qi) for qi in q])
+        M = _robots.crba_stack(self.model, self.data, q)
         Jinv = np.linalg.inv(Jx)
         B = np.einsum("nji,njk,nkl->nil", Jinv, M, Jinv)
         return 0.5 * (B + np.swapaxes(B, 1, 2)), np.einsum("nij,nj->ni", Jx, qd)

@@ -113,6 +113,7 @@ from lyapforce.spec import (
 )
 
 __all__ = [
+    "crba_stack",
     "damped_newton",
     "OperationalState",
     "Robot",
@@ -1000,6 +1001,35 @@ def _pin():  # noqa: ANN202 - module
     return pin
 
 
+def crba_stack(model: Any, data: Any, q: np.ndarray) -> np.ndarray:
+    """Joint-space inertias ``B_Q(q_i)`` of a Pinocchio model for each row of ``q``, (N, n, n).
+
+    One ``crba`` call per row into a preallocated stack, the lower triangles (which ``crba``
+    leaves unfilled) mirrored once for the whole stack: V(t) of a run needs B_Q at every sample.
+
+    Parameters
+    ----------
+    model, data : pinocchio.Model, pinocchio.Data
+        The model and its data (overwritten).
+    q : (N, n) or (n,) array
+        Configurations, rad (or m).
+
+    Returns
+    -------
+    (N, n, n) ndarray
+        Symmetric B_Q at each row.
+    """
+    crba = _pin().crba
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    n = int(model.nv)
+    out = np.empty((len(q), n, n))
+    for i, qi in enumerate(q):
+        out[i] = crba(model, data, qi)
+    lo = np.tril_indices(n, -1)
+    out[:, lo[0], lo[1]] = out[:, lo[1], lo[0]]
+    return out
+
+
 class PinocchioRobot(Robot):
     """A 3-DOF positioning arm backed by a Pinocchio model (``pin``).
 
@@ -1167,16 +1197,7 @@ class PinocchioRobot(Robot):
         return np.triu(M) + np.triu(M, 1).T
 
     def mass_matrices(self, q: np.ndarray) -> np.ndarray:
-        # One crba call per row into a preallocated stack, the lower triangles mirrored once for
-        # the whole stack (about 13 times faster than mass_matrix row by row: V(t) of a run).
-        crba, model, data = self._pin.crba, self.model, self.data
-        q = np.asarray(q, dtype=float)
-        out = np.empty((len(q), self.nq, self.nq))
-        for i, qi in enumerate(q):
-            out[i] = crba(model, data, qi)
-        lo = np.tril_indices(self.nq, -1)
-        out[:, lo[0], lo[1]] = out[:, lo[1], lo[0]]
-        return out
+        return crba_stack(self.model, self.data, q)
 
     def coriolis_matrix(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         return np.array(self._pin.computeCoriolisMatrix(self.model, self.data, q, qd))

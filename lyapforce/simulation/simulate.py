@@ -1040,10 +1040,6 @@ def _run_digital(
     return rec.finish()
 
 
-# The sensor's filters (Python and compiled loops): one home, lyapforce.simulation.digital.
-_filters = sensor_filters
-
-
 def _run_continuous(
     robot: Robot, law: Law, setup: _Setup, *, n: Array, x0: Array, k: float, f_d: Array,
     x_inf: Array, h: float, duration: float, integrator: str, cspec: Any = None, f_dn: float = 0.0,
@@ -1154,7 +1150,7 @@ def _run_compiled(
         integral_limit=float("inf") if cspec.integral_limit is None else cspec.integral_limit)
     if T > 0:
         steps, i_switch, noise = _samples(setup, sensor, T, duration)
-        analog, digital = _filters(sensor, T)
+        analog, digital = sensor_filters(sensor, T)
         fr = _fastsim.run(
             model, i_switch=i_switch, T=T, substeps=substeps, steps=steps, noise=noise,
             delay_samples=sensor.delay_samples, digital_filter=digital, analog_filter=analog,
