@@ -130,6 +130,10 @@ def test_simulate_cli_json_on_the_six_dof_problem(tmp_path: Path) -> None:
     assert r.exit_code == 0, r.output
     assert "6-DOF: position and orientation, coordinates x = (p, L·φ)" in r.output
     assert "k_P·L² = 50 N·m/rad" in r.output and "real-time factor" in r.output
+    # the run's peak force and V's verdict are in the text too (they were in --json only)
+    assert "peak normal force" in r.output and "V (29) at m = 6 non-increasing" in r.output
+    v_row = next(ln for ln in r.output.splitlines() if "V (29) at m = 6 non-increasing" in ln)
+    assert v_row.split()[-1] == "yes"  # certified gains, the paper's law, continuous time: V is judged
 
 
 # ------------------------------------------------------------------ full compensation (9)+(11) at m = 6

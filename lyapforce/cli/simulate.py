@@ -413,8 +413,13 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: 
             ("distance to x∞", length_text(s.distance_to_equilibrium)),
             ("orientation error ‖φ − φ_d‖", f"{s.orientation_error:.4g} rad"),
             ("final force error", force_text(s.final_force_error)),
+            ("peak normal force", num(s.metrics.peak_force if s.metrics else None, "N", 4)),
+            ("force settling time", num(s.metrics.settling_time if s.metrics else None, "s", 4)),
             ("largest penetration", length_text(s.max_penetration)),
             ("contact losses", num(s.contact_losses)),
+            ("V (29) at m = 6 non-increasing",
+             num(s.metrics.v_nonincreasing) if s.metrics and s.metrics.v_nonincreasing is not None
+             else V_NOT_EVALUATED),
             ("diverged", "yes" if s.diverged else "no"),
             ("simulated / wall time", f"{s.duration:.4g} s / {s.wall_time:.3g} s "
                                       f"(real-time factor {s.real_time_factor:.3g}, "
