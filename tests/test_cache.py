@@ -129,3 +129,60 @@ def test_from_dict_is_strict() -> None:
     with pytest.raises(ValueError):
         _cache.from_dict(BoundsResult, {**data, "extra": 1})
     assert os.environ.get(_cache.ENV_SWITCH) == "off"  # the suite's default (conftest)
+
+
+# -- the 6-DOF search (compute_pose_bounds): the same cache, its own kind "pose-bounds"
+
+def _pose_box(phi: float = 0.05, length: float = 0.1):  # noqa: ANN202
+    from lyapforce.spec import OperationalCoordinates, PoseBox
+
+    down = OperationalCoordinates((3.141592653589793, 0.0, 0.0), length)
+    ws = Workspace((0.38, -0.02, 0.14), (0.42, 0.02, 0.17), e_max=0.01, branch="worst")
+    return PoseBox(ws, (-phi, -phi, -phi), (phi, phi, phi), down)
+
+
+def _pose_entries(cache: Path) -> list[Path]:
+    return sorted((cache / "pose-bounds").glob("*.json")) if (cache / "pose-bounds").exists() else []
+
+
+def test_the_6dof_search_is_read_back_the_same(cache: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from lyapforce.plant.bounds import compute_pose_bounds
+    from lyapforce.plant.operational import ur5_arm6
+
+    box = _pose_box()
+    first = compute_pose_bounds(ur5_arm6(coordinates=box.coordinates), box, samples=4, refine=False, show_progress=False)
+    assert len(_pose_entries(cache)) == 1
+    monkeypatch.setattr(bounds_mod, "_compute_pose_bounds", _no_search)
+    again = compute_pose_bounds(ur5_arm6(coordinates=box.coordinates), box, samples=4, refine=False, show_progress=False)
+    assert again == first  # every field, the coordinates document rebuilt from the arm and the box
+    assert to_dict(again) == to_dict(first)
+    assert again.coordinates is not None and again.coordinates == first.coordinates
+
+
+def test_the_6dof_key_has_the_orientation_box_and_the_length_scale(cache: Path) -> None:
+    from lyapforce.plant.bounds import compute_pose_bounds
+    from lyapforce.plant.operational import ur5_arm6
+
+    for box in (_pose_box(), _pose_box(phi=0.04), _pose_box(length=0.2)):
+        compute_pose_bounds(ur5_arm6(coordinates=box.coordinates), box, samples=4, refine=False, show_progress=False)
+    compute_pose_bounds(ur5_arm6(coordinates=_pose_box().coordinates), _pose_box(), samples=5, refine=False,
+                        show_progress=False)
+    assert len(_pose_entries(cache)) == 4
+    down = _pose_box().coordinates
+    assert ur5_arm6(coordinates=down).fingerprint() == ur5_arm6(coordinates=down).fingerprint()
+    assert ur5_arm6(coordinates=down).fingerprint() != ur5_arm6(coordinates=_pose_box(length=0.2).coordinates).fingerprint()
+
+
+def test_a_damaged_6dof_entry_is_a_miss(cache: Path) -> None:
+    from lyapforce.plant.bounds import compute_pose_bounds
+    from lyapforce.plant.operational import ur5_arm6
+
+    box = _pose_box()
+    good = compute_pose_bounds(ur5_arm6(coordinates=box.coordinates), box, samples=4, refine=False, show_progress=False)
+    (path,) = _pose_entries(cache)
+    entry = json.loads(path.read_text())
+    entry["value"]["lambda_min"] = -1.0  # an impossible value, the checksum recomputed as a tamper would
+    entry["sha256"] = _cache.checksum(entry["value"])
+    path.write_text(json.dumps(entry))
+    assert compute_pose_bounds(ur5_arm6(coordinates=box.coordinates), box, samples=4, refine=False,
+                               show_progress=False) == good

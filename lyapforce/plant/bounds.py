@@ -878,6 +878,14 @@ def compute_pose_bounds(
         elbow or wrist singularity); the message names the pose.
     RobotModelError
         A branch the arm does not have.
+
+    Notes
+    -----
+    Cached on disk as :func:`compute_bounds` is (kind ``pose-bounds``), under a key made of
+    :meth:`~lyapforce.plant.operational.Arm6.fingerprint` (which includes R₀ and L), the pose
+    box, these settings, the library versions and the source of the modules that compute it;
+    the ``coordinates`` document is rebuilt from the arm and the box on a hit.
+    ``LYAPFORCE_CACHE=off`` turns this off. Errors are never cached.
     """
     if not isinstance(arm, Arm6):
         raise SpecError("robot.dof", f"6-DOF bounds need a 6-joint arm (dof = 6), got {type(arm).__name__}.")
@@ -896,6 +904,43 @@ def compute_pose_bounds(
             f"{arm.name} with six joints has no inverse-kinematics branch {ws.branch!r}; its branches are "
             f"{', '.join(arm.branch_names)} (or {WORST_BRANCH!r} for every branch that reaches the box)."
         )
+    key = _pose_cache_key(arm, box, samples, seed, refine, sf)
+    if key is not None:
+        hit = _cache.load("pose-bounds", key)
+        if hit is not None:
+            with contextlib.suppress(ValueError, TypeError, OverflowError, RecursionError):
+                cached = _cache.from_dict(BoundsResult, hit)
+                if cached.coordinates is None and _plausible(cached):  # else damaged: computed again
+                    return dataclasses.replace(cached, coordinates=coordinates_document(arm, box))
+    result = _compute_pose_bounds(arm, box, samples, seed, refine, sf, show_progress)
+    if key is not None:  # the coordinates document is rebuilt from the arm and box on a hit
+        _cache.store("pose-bounds", key, to_dict(dataclasses.replace(result, coordinates=None)))
+    return result
+
+
+def _pose_cache_key(arm: Arm6, box: PoseBox, samples: int, seed: int, refine: bool, sf: float) -> str | None:
+    """The disk-cache key of a 6-DOF search, as :func:`_cache_key` (the arm's fingerprint, the
+    pose box, the settings, the versions and the source of the modules that compute it)."""
+    if _cache.cache_dir() is None:
+        return None
+    import scipy
+
+    from lyapforce import __version__
+
+    return _cache.cache_key({
+        "arm6": arm.fingerprint(),
+        "box": to_dict(box),
+        "samples": int(samples), "seed": int(seed), "refine": bool(refine), "safety_factor": sf,
+        "versions": [__version__, np.__version__, scipy.__version__, _pinocchio_version()],
+        "source": _cache.source_digest("plant.bounds", "plant.operational", "plant.robots", "spec", "status",
+                                       "tolerances"),
+    })
+
+
+def _compute_pose_bounds(arm: Arm6, box: PoseBox, samples: int, seed: int, refine: bool, sf: float,
+                         show_progress: bool | None) -> BoundsResult:
+    """:func:`compute_pose_bounds` without the disk cache (arguments validated, coordinates matched)."""
+    ws = box.workspace
     lo = np.asarray(box.lower, dtype=float)
     hi = np.asarray(box.upper, dtype=float)
     text = (f"p in {list(ws.lower)} .. {list(ws.upper)} m × φ in {list(box.orientation_lower)} .. "

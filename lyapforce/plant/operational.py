@@ -277,6 +277,24 @@ class Arm6:
         self.data = self.model.createData()
         self._lwa = _pin().LOCAL_WORLD_ALIGNED
 
+    def fingerprint(self) -> str:
+        """SHA-256 of what the arm's B(x), IK and joint limits depend on: the whole serialised
+        Pinocchio model, the tool frame, the name and description, the coordinates (R₀, L),
+        the reference configuration and the IK seeds (the disk cache's key,
+        :mod:`lyapforce.runtime.cache`)."""
+        import hashlib
+
+        h = hashlib.sha256(self.model.saveToString().encode("utf-8"))
+        h.update(f"\0{self.name}\0{self.frame}\0{self.description}\0".encode())
+        h.update(np.asarray(self.coordinates.reference_orientation, dtype=float).tobytes())
+        h.update(np.asarray([self.L], dtype=float).tobytes())
+        h.update(np.asarray(self.reference_q, dtype=float).tobytes())
+        for branch in sorted(self._seeds):
+            h.update(branch.encode())
+            for seed in self._seeds[branch]:
+                h.update(np.asarray(seed, dtype=float).tobytes())
+        return h.hexdigest()
+
     def with_coordinates(self, coordinates: OperationalCoordinates) -> Arm6:
         """The same arm in other coordinates (R₀, L)."""
         return Arm6(self.model, self.frame, coordinates, name=self.name, seeds=self._seeds,

@@ -1,6 +1,7 @@
 """A disk cache of deterministic results: the sampled inertia bounds of an arm over a box.
 
-The sampled bounds search (:func:`lyapforce.plant.bounds.compute_bounds`) costs one to a few
+The sampled bounds search (:func:`lyapforce.plant.bounds.compute_bounds`, and
+:func:`lyapforce.plant.bounds.compute_pose_bounds` over a 6-DOF pose box) costs one to a few
 seconds and is repeated, with the same answer, by every ``check PROBLEM``, ``tune``,
 ``simulate`` (which needs the branch of the worst λ_M) and ``report`` of a problem. Its
 result depends only on the arm model, the box and the search settings, so it is kept on
