@@ -779,6 +779,9 @@ def design_gains_text(run: Any, certified: bool | None = None) -> str:
         symbol = {key: sym for key, sym, _ in GAIN_TEXT}
         names = ", ".join(symbol.get(k, k) for k, _ in done)
         source = f"given, with {names} from the {done[0][1]} design"
+    if getattr(run, "stored", False):  # read back from the disk cache (lyapforce.gains.stored)
+        verdict = "certified; read back from an earlier run, certificate re-checked" if ok else "NOT certified"
+        return f"{gains_text(run.gains)} ({source}, {verdict})"
     return f"{gains_text(run.gains)} ({source}, {'certified' if ok else 'NOT certified'})"
 
 

@@ -160,7 +160,10 @@ def resolve_gains(problem: Problem, flags: Overrides, *, show_progress: bool | N
     """The design a run uses (:func:`lyapforce.gains.workflow.design`): flags > ``[gains]`` > tuned.
 
     A partial set of flags replaces only the gains given; the others are the problem's
-    ``[gains]`` or the tuned ones, exactly as ``lyapforce tune`` prints them.
+    ``[gains]`` or the tuned ones, exactly as ``lyapforce tune`` prints them. Tuned gains are
+    read back when this installation tuned them before (``design(..., reuse=True)``: the
+    certificate and the sample-period verdict are computed again), since these commands run
+    the gains and do not show the tuning's record.
 
     Parameters
     ----------
@@ -177,7 +180,7 @@ def resolve_gains(problem: Problem, flags: Overrides, *, show_progress: bool | N
     """
     given = flags.gains()
     gains = Gains(**given) if len(given) == len(GAIN_NAMES) else (given or None)
-    return design(problem, gains, show_progress=show_progress)
+    return design(problem, gains, show_progress=show_progress, reuse=True)
 
 
 def simulated_problem(problem: Problem, quiet: bool) -> Problem:

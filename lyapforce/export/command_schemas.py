@@ -67,8 +67,8 @@ def _design() -> dict[str, Any]:
 
     return with_properties(obj({
         "problem": {"type": "string"}, "bounds": _bounds_block(), "gains": dataclass_schema(Gains),
-        "gain_source": _enum(GainSource), "rho": NUMBER, "certified": {"type": "boolean"},
-        "scope": scope_schema(), "sample_period_status": _enum(SamplePeriodStatus),
+        "gain_source": _enum(GainSource), "gains_read_back": {"type": "boolean"}, "rho": NUMBER,
+        "certified": {"type": "boolean"}, "scope": scope_schema(), "sample_period_status": _enum(SamplePeriodStatus),
         "sampled": nullable(dataclass_schema(SampledVerdict)),
     }), optional=("six_dof",), six_dof=six_dof_schema())
 

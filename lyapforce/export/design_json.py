@@ -25,7 +25,8 @@ def design_json(run: Any) -> dict[str, Any]:
     """The provenance keys every command's JSON shares, built from a :class:`~lyapforce.gains.workflow.Design`.
 
     Keys: ``problem`` (its name), ``bounds`` (:func:`bounds_json`), ``gains``, ``gain_source``,
-    ``rho``, ``certified``, ``scope`` (what the verdict covers, as in ``report.json``:
+    ``gains_read_back`` (tuned gains read back from this installation's cache, their
+    certificate and sample-period verdict computed again: :attr:`Design.stored`), ``rho``, ``certified``, ``scope`` (what the verdict covers, as in ``report.json``:
     :meth:`lyapforce.status.Scope.document`), ``sample_period_status``, ``sampled``.
 
     Parameters
@@ -44,6 +45,7 @@ def design_json(run: Any) -> dict[str, Any]:
         "bounds": bounds_json(run.bounds),
         "gains": to_dict(run.gains),
         "gain_source": str(run.source),
+        "gains_read_back": bool(run.stored),
         "rho": run.rho,
         "certified": run.certified,
         "scope": theorem_scope(run.bounds.kind, certified=run.certified).document(),

@@ -126,6 +126,10 @@ class Design:
     warned : tuple of str
         The warnings the design raised (a solver inaccurate, ...), also issued as warnings: a
         report made from this design later states them (:func:`lyapforce.job.run_job`).
+    stored : bool
+        The tuned gains were read back from this installation's cache
+        (:mod:`lyapforce.gains.stored`, ``design(..., reuse=True)``) with the certificate and the
+        sample-period verdict computed again; ``tuned`` and ``sampled_tune`` are then None.
     """
 
     problem: Problem
@@ -141,6 +145,7 @@ class Design:
     envelope_requirement: Any = None
     completed_from: tuple[tuple[str, str], ...] = ()
     warned: tuple[str, ...] = ()
+    stored: bool = False
 
     @property
     def certified(self) -> bool:
@@ -339,6 +344,7 @@ def design(
     sample_period: bool = True,
     solver: str = "CLARABEL",
     show_progress: bool | None = None,
+    reuse: bool = False,
 ) -> Design:
     """Steps 1–3: bounds, then the gains (given and checked, or tuned), with T as the rule says.
 
@@ -367,6 +373,12 @@ def design(
         ``"CLARABEL"`` or ``"SCS"``, for tuning.
     show_progress : bool, optional
         Progress bar of the bound search.
+    reuse : bool
+        For a command that runs only the design's gains, certificate, ρ and T verdict
+        (``simulate``, ``envelope``, ``campaign``): gains to be tuned are read back from the
+        disk cache when this installation tuned them for the same problem, bounds and code
+        before, with the certificate and the T verdict computed again
+        (:mod:`lyapforce.gains.stored`; :attr:`Design.stored`); else tuned and kept there.
 
     Returns
     -------
@@ -380,12 +392,47 @@ def design(
     """
     if bounds is None:
         bounds = problem_bounds(problem, show_progress=show_progress)
+    key = None
+    if reuse and gains is None and problem.gains is None:
+        from lyapforce.gains import stored as _stored
+
+        key = _stored.design_key(problem, bounds.plant, bounds.result, solver=solver, sample_period=sample_period)
+        kept = _stored.load(key) if key is not None else None
+        again = _restored(problem, bounds, kept) if kept is not None else None
+        if again is not None:
+            _stored.reissue(kept)
+            return again
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         out = _design(problem, gains, bounds, sample_period, solver)
     for w in caught:  # issued again, and kept with the design for the report made from it
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    if key is not None and out.source is GainSource.TUNED and out.certified and out.rho is not None:
+        _stored.store(key, _stored.StoredDesign(
+            out.gains, float(out.rho), out.sample_period, out.envelope_requirement,
+            tuple((w.category.__name__, str(w.message)) for w in caught)))
     return replace(out, warned=tuple(str(w.message) for w in caught)) if caught else out
+
+
+def _restored(problem: Problem, bounds: ProblemBounds, kept: Any) -> Design | None:
+    """The design of a stored entry (:mod:`lyapforce.gains.stored`), its certificate and T
+    verdict computed again; None unless both pass as they did when it was stored."""
+    pb = bounds.plant
+    env = problem.environment
+    chk = check(kept.gains, pb, rho=kept.rho, stiffness=(env.stiffness_min, env.stiffness_max))
+    if not chk.certified or chk.rho is None or float(chk.rho) != kept.rho:
+        return None
+    verdict = None
+    if kept.sample_period in (SamplePeriodStatus.MET, SamplePeriodStatus.MET_KF_CAPPED):
+        from lyapforce.analysis.stiffness import SamplePeriodConstraint
+
+        verdict = SamplePeriodConstraint.from_problem(problem, pb, with_sensor=True).verdict(kept.gains)
+        if not verdict.stable:
+            return None
+    elif kept.sample_period not in (SamplePeriodStatus.CONTINUOUS, SamplePeriodStatus.IGNORED):
+        return None
+    return Design(problem, bounds, kept.gains, GainSource.TUNED, chk, kept.rho, None, kept.sample_period,
+                  verdict, None, kept.envelope_requirement, warned=tuple(m for _, m in kept.warned), stored=True)
 
 
 def _design(problem: Problem, gains: Gains | Mapping[str, float] | None, bounds: ProblemBounds,
