@@ -182,13 +182,13 @@ def load(key: str) -> StoredDesign | None:
 def _rebuild(value: Any) -> StoredDesign:
     if not isinstance(value, dict) or set(value) != {"gains", "rho", "sample_period", "envelope_requirement", "warned"}:
         raise ValueError("not a stored design")
-    from lyapforce.gains.requirement import EnvelopeRequirement
-
     warned = value["warned"]
     if not isinstance(warned, list) or not all(
             isinstance(w, list) and len(w) == 2 and w[0] in _CATEGORIES and isinstance(w[1], str) for w in warned):
         raise ValueError("warnings")
     env = value["envelope_requirement"]
+    if env is not None:
+        from lyapforce.gains.requirement import EnvelopeRequirement  # its approach runs import scipy
     return StoredDesign(
         gains=_cache.from_dict(Gains, value["gains"]),
         rho=_cache.from_dict(_Rho, {"rho": value["rho"]}).rho,
