@@ -967,6 +967,9 @@ def _side_by_side(
     from lyapforce.simulation import fastsim as _fastsim
 
     _fastsim.prepare(0)  # loaded here when cached on disk, so that the workers inherit it
+    from lyapforce.simulation import fastapproach as _fastapproach
+
+    _fastapproach.ensure_loaded()  # the envelope's approach runs (compiled once, a few seconds)
     if problem.six_dof:  # the 6-joint core, compiled when the job's runs and campaign repay it
         from lyapforce.simulation.arm6 import DEFAULT_STEP, prepare6
 

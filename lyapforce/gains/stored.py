@@ -187,8 +187,8 @@ def _rebuild(value: Any) -> StoredDesign:
             isinstance(w, list) and len(w) == 2 and w[0] in _CATEGORIES and isinstance(w[1], str) for w in warned):
         raise ValueError("warnings")
     env = value["envelope_requirement"]
-    if env is not None:
-        from lyapforce.gains.requirement import EnvelopeRequirement  # its approach runs import scipy
+    if env is not None:  # imported only here: its approach runs import scipy
+        from lyapforce.gains.requirement import EnvelopeRequirement
     return StoredDesign(
         gains=_cache.from_dict(Gains, value["gains"]),
         rho=_cache.from_dict(_Rho, {"rho": value["rho"]}).rho,

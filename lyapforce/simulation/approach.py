@@ -144,6 +144,7 @@ def approach_runs(
     *,
     task: ApproachTask,
     max_force: float | None = None,
+    engine: str = "auto",
 ) -> ApproachRuns:
     r"""The exact response of the linearised normal loop from rest in free space, batched.
 
@@ -173,11 +174,16 @@ def approach_runs(
         settling time, sensor and integral variant.
     max_force : float, optional
         Force limit of :attr:`ApproachRuns.ok`, N.
+    engine : {"auto", "compiled", "numpy"}
+        The sample loop: compiled (:mod:`lyapforce.simulation.fastapproach`; "auto" when numba is
+        available) or the numpy step on the whole batch (the reference; they agree to rounding).
 
     Returns
     -------
     ApproachRuns
     """
+    if engine not in ("auto", "compiled", "numpy"):
+        raise SpecError("engine", f"unknown approach engine {engine!r}; use 'auto', 'compiled' or 'numpy'.")
     T, setpoint_depth = task.T, task.setpoint_depth
     start_offset, settle = task.start_offset, task.settle
     b_arr, k_arr, v_arr = (np.asarray(a, dtype=float).ravel() for a in
@@ -190,9 +196,12 @@ def approach_runs(
     st = _ApproachState.at_rest(loop, b_arr.size, start_offset)
     st.t_end = (start_offset + max(setpoint_depth, 0.0)) / v_arr + settle + 1.0
     steps = int(math.ceil(float(np.max(st.t_end)) / T)) + 1
-    for j in range(steps):
-        if not _approach_step(loop, st, j, b_arr, k_arr, v_arr, task):
-            break
+    if engine == "compiled" or (engine == "auto" and _compiled_available()):
+        _compiled_runs(loop, st, steps, b_arr, k_arr, v_arr, task)
+    else:
+        for j in range(steps):
+            if not _approach_step(loop, st, j, b_arr, k_arr, v_arr, task):
+                break
     return ApproachRuns(b_arr, k_arr, v_arr, st.peak, st.lost, st.contact, st.v_imp, st.i_imp, st.t_imp,
                         max_force)
 
@@ -302,7 +311,7 @@ def _approach_step(
     T, f_dn, setpoint_depth, start_offset = task.T, task.f_dn, task.setpoint_depth, task.start_offset
     kp, kd, kf, ki = loop.gains.kp, loop.gains.kd, loop.gains.kf, loop.gains.ki
     laws = control_laws()  # cached
-    analog, nx, contact = loop.analog, loop.nx, st.contact
+    analog, contact = loop.analog, st.contact
     t = j * T
     active = ~st.done
     if not active.any():
@@ -338,19 +347,7 @@ def _approach_step(
     X_new = np.where(contact[:, None], X_c, X_f)
     hit = active & ~contact & (X_f[:, 0] >= 0.0)
     for i in np.nonzero(hit)[0]:
-        a = w[i] / b_arr[i]
-        # y + v τ + a τ²/2 = 0 on (0, T]: the first crossing of the free parabola.
-        tau = _first_root(y[i], v[i], a, T)
-        vi = v[i] + a * tau
-        if T - tau > 0:
-            P, G = _contact_plant(float(b_arr[i]), float(k_arr[i]), T - tau, analog, nx)
-        else:
-            P, G = np.eye(nx), np.zeros(nx)
-        x0 = np.zeros(nx)
-        x0[1] = vi
-        X_new[i] = P @ x0 + G * w[i]
-        st.t_imp[i], st.v_imp[i], st.i_imp[i] = t + tau, vi, st.integ[i]
-        st.t_end[i] = t + tau + task.settle
+        X_new[i] = _impact(loop, st, int(i), t, float(y[i]), float(v[i]), float(w[i]), b_arr, k_arr, task)
     # 8. reading: contact runs (including those that just hit) after this step
     y_new = X_new[:, 0]
     was = contact & active
@@ -363,6 +360,63 @@ def _approach_step(
     st.X = np.where(active[:, None], X_new, X)
     st.done |= st.lost | diverged | (t + T >= st.t_end)
     return True
+
+
+def _impact(loop: _ApproachLoop, st: _ApproachState, i: int, t: float, y: float, v: float, w: float,
+            b_arr: np.ndarray, k_arr: np.ndarray, task: ApproachTask) -> np.ndarray:
+    """Run ``i`` reaches the surface in the sample from ``t`` (state ``y``, ``v`` at ``t``, held
+    command ``w``): its state at ``t + T`` (the exact instant of the impact, then the contact
+    plant over the rest of the sample); its impact time, speed, integral and end are recorded."""
+    T, nx = task.T, loop.nx
+    a = w / b_arr[i]
+    # y + v τ + a τ²/2 = 0 on (0, T]: the first crossing of the free parabola.
+    tau = _first_root(y, v, a, T)
+    vi = v + a * tau
+    if T - tau > 0:
+        P, G = _contact_plant(float(b_arr[i]), float(k_arr[i]), T - tau, loop.analog, nx)
+    else:
+        P, G = np.eye(nx), np.zeros(nx)
+    x0 = np.zeros(nx)
+    x0[1] = vi
+    st.t_imp[i], st.v_imp[i], st.i_imp[i] = t + tau, vi, st.integ[i]
+    st.t_end[i] = t + tau + task.settle
+    return P @ x0 + G * w
+
+
+def _compiled_runs(loop: _ApproachLoop, st: _ApproachState, steps: int, b_arr: np.ndarray, k_arr: np.ndarray,
+                   v_arr: np.ndarray, task: ApproachTask) -> None:
+    """The samples of :func:`approach_runs` on the compiled loop (:mod:`lyapforce.simulation.fastapproach`),
+    the impacts here (:func:`_impact`) and their sample's reading as :func:`_approach_step` does it."""
+    from lyapforce.simulation import fastapproach as _fa
+
+    _fa.ensure_loaded()
+    nb, T = b_arr.size, task.T
+    if st.w_prev is None:
+        st.w_prev = np.zeros(nb)
+    w_out, X_free, hits = np.zeros(nb), np.zeros((nb, loop.nx)), np.zeros(nb, dtype=np.int64)
+    j = 0
+    while j < steps:
+        j, n = _fa.advance(j, steps, loop, st, task, k_arr, v_arr, _DIVERGED, j > 0, w_out, X_free, hits)
+        if n <= 0:
+            return
+        t = j * T
+        for i in (int(h) for h in hits[:n]):
+            x_new = _impact(loop, st, i, t, float(st.X[i, 0]), float(st.X[i, 1]), float(w_out[i]), b_arr, k_arr, task)
+            st.contact[i] = True
+            y_new = float(x_new[0])
+            st.peak[i] = max(st.peak[i], k_arr[i] * y_new)
+            diverged = not abs(y_new) < _DIVERGED
+            if diverged:
+                st.peak[i] = np.inf
+            st.X[i] = x_new
+            st.done[i] = bool(st.lost[i]) or diverged or (t + T >= st.t_end[i])
+        j += 1
+
+
+def _compiled_available() -> bool:
+    from lyapforce.simulation.fastsim import HAVE_NUMBA
+
+    return bool(HAVE_NUMBA)
 
 
 def _first_root(y: float, v: float, a: float, T: float) -> float:
