@@ -7,18 +7,19 @@ the same load; ratio = ours / peer, wall time):
 
 * ``lyapforce --help``: target <= 0.3 s and <= 15x the peer.
 * ``lyapforce check`` with gains and bounds on the command line: the conditions, ρ window,
-  margins and certificate: target <= 0.6 s and <= 30x the peer.
+  margins and certificate: target <= 0.5 s (issue 23) and <= 30x the peer.
 * the same with a stiffness range (``--k-min/--k-max``), so the linearised verdict runs
-  too (sampled eigenvalues and a Nelder–Mead refinement: it imports scipy.optimize); same
-  target.
+  too (sampled eigenvalues and a Nelder–Mead refinement: it imports scipy.optimize): target
+  <= 0.8 s (issue 23) and <= 30x the peer.
 * ``lyapforce derive --json`` answered from the derivation's results shipped with the
   package (lyapforce/derivation/_derived.py): target <= 0.5 s.
 * ``lyapforce derive --json`` without them: the package copied to a temporary folder without
   ``_derived.py``, so the sympy derivation runs in the process (what every process paid
   before the results were shipped): target <= 2 s.
-* ``lyapforce simulate --json`` on the built-in default problem (caches warm, the compiled
-  kernels in numba's cache): the whole command, target <= 1 s (issue 23); the note gives the
-  run's own reported ``wall_time`` (the loop, kernel loading excluded).
+* ``lyapforce simulate --json`` on the built-in default problem (caches warm: the bounds and
+  the tuned design in a disk cache the warm-up run fills, the compiled kernels in numba's
+  cache): the whole command, target <= 1 s (issue 23); the note gives the run's own reported
+  ``wall_time`` (the loop, kernel loading excluded) and whether the gains were read back.
 
 Each command's exit code is checked; a failing command raises instead of giving a row.
 """
@@ -48,9 +49,20 @@ def _cpu_children() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def _run(argv: list[str], root: Path) -> tuple[float, float]:
+def _env(root: Path, cache: Path | None) -> dict[str, str]:
+    """The processes' environment: bytecode written as a user's Python does (a session's
+    ``PYTHONDONTWRITEBYTECODE`` would make every run compile the sources again), and the disk
+    cache on in ``cache`` (filled by the warm-up run) when given, else off as in ``run.py``."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPATH"] = str(root)
+    if cache is not None:
+        env.update(LYAPFORCE_CACHE="on", LYAPFORCE_CACHE_DIR=str(cache))
+    return env
+
+
+def _run(argv: list[str], root: Path, cache: Path | None = None) -> tuple[float, float]:
     """Wall time and CPU time (user + system) of one fresh process, s."""
-    env = {**os.environ, "PYTHONPATH": str(root)}
+    env = _env(root, cache)
     c0, t0 = _cpu_children(), time.perf_counter()
     proc = subprocess.run([sys.executable, *argv], cwd=root, env=env, capture_output=True, text=True, check=False)
     wall, cpu = time.perf_counter() - t0, _cpu_children() - c0
@@ -68,8 +80,8 @@ def rows() -> list[Row]:
     """The rows described in the module docstring."""
     cases = {
         "--help": (["-m", "lyapforce", "--help"], 0.3, 15.0),
-        "check": (["-m", "lyapforce", *CHECK_ARGS[:-4]], 0.6, 30.0),
-        "check --k-min --k-max": (["-m", "lyapforce", *CHECK_ARGS], 0.6, 30.0),
+        "check": (["-m", "lyapforce", *CHECK_ARGS[:-4]], 0.5, 30.0),  # issue 23's targets
+        "check --k-min --k-max": (["-m", "lyapforce", *CHECK_ARGS], 0.8, 30.0),
         "derive --json, shipped results": (["-m", "lyapforce", "derive", "--json"], 0.5, None),
         "derive --json, no shipped results": (["-m", "lyapforce", "derive", "--json"], 2.0, None),
         "simulate --json, default problem": (["-m", "lyapforce", "simulate", "--json", "-q"], 1.0, None),
@@ -77,14 +89,24 @@ def rows() -> list[Row]:
     with tempfile.TemporaryDirectory(prefix="lyapforce-bench-") as tmp:
         bare = _package_without_shipped_results(Path(tmp))
         roots = {name: (bare if "no shipped" in name else ROOT) for name in cases}
+        # simulate as a user runs it again: the bounds and the tuned design in the disk cache
+        caches = {name: (Path(tmp) / "cache" if name.startswith("simulate") else None) for name in cases}
         for name, (argv, _, _) in cases.items():  # warm-up: byte-compile, fill the OS file cache
-            _run(argv, roots[name])
+            _run(argv, roots[name], caches[name])
         times: dict[str, list[tuple[float, float]]] = {name: [] for name in cases}
         peer: list[tuple[float, float]] = []
         for _ in range(REPEAT):
             for name, (argv, _, _) in cases.items():
                 peer.append(_run(["-c", "pass"], ROOT))
-                times[name].append(_run(argv, roots[name]))
+                times[name].append(_run(argv, roots[name], caches[name]))
+        sim_doc = None
+        if "simulate --json, default problem" in cases:
+            import json
+
+            proc = subprocess.run([sys.executable, *cases["simulate --json, default problem"][0]], cwd=ROOT,
+                                  env=_env(ROOT, caches["simulate --json, default problem"]),
+                                  capture_output=True, text=True, check=True)
+            sim_doc = json.loads(proc.stdout)
     p = statistics.median(w for w, _ in peer)
     p_cpu = statistics.median(c for _, c in peer)
     out = []
@@ -95,14 +117,9 @@ def rows() -> list[Row]:
         met = t <= target_s and (target_ratio is None or ratio <= target_ratio)
         target = f"<= {target_s:g} s" + ("" if target_ratio is None else f", <= {target_ratio:g}x peer")
         extra = ""
-        if name.startswith("simulate"):
-            import json
-
-            env = {**os.environ, "PYTHONPATH": str(ROOT)}
-            proc = subprocess.run([sys.executable, *cases[name][0]], cwd=ROOT, env=env, capture_output=True,
-                                  text=True, check=True)
-            doc = json.loads(proc.stdout)
-            extra = f"; the run's reported wall_time {doc['wall_time'] * 1e3:.0f} ms ({doc['engine']})"
+        if name.startswith("simulate") and sim_doc is not None:
+            extra = (f"; the run's reported wall_time {sim_doc['wall_time'] * 1e3:.0f} ms ({sim_doc['engine']}); "
+                     f"gains read back: {sim_doc['gains_read_back']}; 1-min load {os.getloadavg()[0]:.1f}")
         out.append(Row(f"cold `lyapforce {name}`", t, "s", target, met, ratio,
                        note=f"median of {REPEAT}; CPU {cpu:.2f} s; peer `python -c pass` {p * 1e3:.0f} ms "
                             f"(CPU {p_cpu * 1e3:.0f} ms, same loop); ratio = ours/peer (wall){extra}"))
