@@ -315,8 +315,13 @@ def test_every_help_states_the_exit_codes():
 
     for name in ("tune", "check", "envelope", "simulate"):
         out = " ".join(CliRunner().invoke(app, [name, "--help"]).output.split())
-        assert "Exit codes: 0 met / certified; 1 not met or not certified" in out, name
+        if name == "check":  # its own help states the codes it returns; the foot adds the signals'
+            assert "Exit code: 0 when the gains are certified, 1 when" in out
+            assert "Exit codes: 0 met" not in out and "3 incomplete" not in out
+        else:
+            assert "Exit codes: 0 met / certified; 1 not met or not certified" in out, name
         assert "130 interrupted; 143 terminated" in out, name
+        assert out.count("130 interrupted") == 1, name
 
 
 def test_simulate_refuses_a_huge_delay_with_exit_2(tmp_path):

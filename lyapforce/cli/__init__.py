@@ -25,6 +25,7 @@ import typer
 from typer.core import TyperGroup
 
 from lyapforce.cli._codes import EXIT_CODES_TEXT as _EXIT_CODES_TEXT
+from lyapforce.cli._codes import SIGNAL_CODES_TEXT as _SIGNAL_CODES_TEXT
 
 __all__ = ["app", "main"]
 
@@ -124,13 +125,16 @@ class _Commands(MutableMapping):
 
 
 def _build_command(name: str) -> Any:
-    """The click command ``name``, from its module's ``register`` (the exit codes at its foot)."""
+    """The click command ``name``, from its module's ``register`` (the exit codes at its foot;
+    only the signals' codes when its own help states the codes it returns)."""
     import typer.main
 
     sub = typer.Typer(add_completion=False, pretty_exceptions_enable=False, rich_markup_mode=None)
     importlib.import_module(f"{__name__}.{name}").register(sub)
     (info,) = sub.registered_commands
-    info.epilog = _EXIT_CODES_TEXT if not info.epilog else f"{info.epilog}\n\n{_EXIT_CODES_TEXT}"
+    own = "Exit code" in (info.help or getattr(info.callback, "__doc__", None) or "")
+    foot = _SIGNAL_CODES_TEXT if own else _EXIT_CODES_TEXT  # a command stating its codes: not twice
+    info.epilog = foot if not info.epilog else f"{info.epilog}\n\n{foot}"
     info.short_help = COMMANDS[name]
     return typer.main.get_command_from_info(info, pretty_exceptions_short=app.pretty_exceptions_short,
                                             rich_markup_mode=None)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 __all__ = [
     "USAGE_ERROR", "EXIT_MET", "EXIT_NOT_MET", "EXIT_INCOMPLETE", "EXIT_TERMINATED", "INTERRUPTED",
-    "TERMINATED", "BROKEN_PIPE", "EXIT_CODES_TEXT",
+    "TERMINATED", "BROKEN_PIPE", "EXIT_CODES_TEXT", "SIGNAL_CODES_TEXT",
 ]
 
 #: Exit code for usage and input errors (bad flags, bad values, bad files).
@@ -31,6 +31,8 @@ BROKEN_PIPE = 141
 EXIT_CODES_TEXT = ("Exit codes: 0 met / certified; 1 not met or not certified (also when no gains "
                    "within the limits meet the requirements); 2 bad input; 3 incomplete (a budget "
                    "ran out); 130 interrupted; 143 terminated.")
+#: The foot of a command whose own help states the codes it returns: the signals' codes only.
+SIGNAL_CODES_TEXT = "Also: 130 interrupted; 143 terminated."
 
 #: Set by the console script (:func:`lyapforce.cli.main`): once a command ends on an interrupt,
 #: the process exits next, so a second Ctrl-C is ignored rather than cutting the ending short.
