@@ -188,3 +188,41 @@ def test_repair_of_certified_gains_says_no_solver_was_needed():
     assert res.exit_code == 0, res.output
     assert "solver: none needed (no SDP solved" in res.output
     assert "last status ," not in res.output and "0 SDPs" not in res.output
+
+
+def test_a_report_folder_with_other_files_is_refused_unless_overwrite(tmp_path, monkeypatch) -> None:
+    """tune --report and report --out write into a new or empty folder or over a previous report;
+    a folder with other files is refused (exit 2, naming the option) unless --overwrite."""
+    import json
+
+    from typer.testing import CliRunner
+
+    import lyapforce.cli._shared as shared
+    from lyapforce.cli import app
+    from lyapforce.errors import SpecError
+
+    runner = CliRunner()
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine")
+    for argv in (["tune", "--report", str(other), "-q"], ["report", "--out", str(other), "-q"]):
+        res = runner.invoke(app, argv)
+        assert res.exit_code == 2, res.output
+        assert "already holds files that are not a lyapforce report (notes.txt)" in res.output
+        assert "--overwrite" in res.output
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "report.json").write_text(json.dumps({"title": "somebody else's"}))
+    with pytest.raises(SpecError, match="not a lyapforce report"):
+        shared.check_report_dir(foreign)
+    shared.check_report_dir(foreign, overwrite=True)
+    shared.check_report_dir(other, overwrite=True)
+    shared.check_report_dir(tmp_path / "new")
+    previous = tmp_path / "previous"
+    previous.mkdir()
+    (previous / "report.json").write_text(json.dumps({"schema_version": 1, "versions": {}, "verdict": "x"}))
+    (previous / "report.html").write_text("<html></html>")
+    shared.check_report_dir(previous)  # a previous report is replaced
+    (previous / "figure.svg").write_text("<svg/>")
+    with pytest.raises(SpecError, match=r"figure\.svg"):
+        shared.check_report_dir(previous)

@@ -21,15 +21,36 @@ from lyapforce.runtime.numfmt import fmt_below
 from lyapforce.spec import Gains, Problem
 from lyapforce.tolerances import DISPLAY_FORCE_ATOL, DISPLAY_LENGTH_ATOL
 
-__all__ = ["REPORT_JSON", "check_report_dir", "write_job_folder", "region_line", "controller_overrides",
+__all__ = ["REPORT_JSON", "REPORT_FILES", "check_report_dir", "write_job_folder", "region_line", "controller_overrides",
            "resolve_gains", "simulated_problem", "length_text", "force_text"]
 
 #: File name of the machine-readable job result written beside the HTML and PDF reports.
 REPORT_JSON = "report.json"
 
 
-def check_report_dir(path: Path, option: str = "--report") -> None:
-    """Refuse a report folder that cannot be written, before any work is done.
+#: The files a report folder holds (:func:`write_job_folder`).
+REPORT_FILES = ("report.html", "report.pdf", "report.json")
+
+
+def _previous_report(path: Path) -> bool:
+    """Whether ``path``/report.json is a report.json lyapforce wrote (read as JSON, never run)."""
+    import json
+
+    try:
+        with open(path / REPORT_JSON, "rb") as fh:
+            doc = json.loads(fh.read(50_000_000))
+    except (OSError, ValueError, RecursionError):
+        return False
+    return isinstance(doc, dict) and {"schema_version", "versions", "verdict"} <= set(doc)
+
+
+def check_report_dir(path: Path, option: str = "--report", *, overwrite: bool = False) -> None:
+    """Refuse a report folder that cannot or should not be written, before any work is done.
+
+    A new or empty folder, or one that holds a previous report (its three files, with a
+    report.json lyapforce wrote), is written; a folder with anything else is refused unless
+    ``overwrite`` (as ``lyapforce export --out`` refuses one): the report would land among
+    files that are not its own and replace any named like its files.
 
     Parameters
     ----------
@@ -37,17 +58,29 @@ def check_report_dir(path: Path, option: str = "--report") -> None:
         The folder (created later when missing; its parent must exist).
     option : str
         The option that named it, for messages.
+    overwrite : bool
+        Write into a folder that holds other files (``--overwrite``).
 
     Raises
     ------
     SpecError
-        A file where the folder should be, a missing parent, or a read-only place.
+        A file where the folder should be, a missing parent, a read-only place, or (without
+        ``overwrite``) a folder holding files that are not a previous report.
     """
     from lyapforce.errors import SpecError
 
     if path.exists() and not path.is_dir():
         raise SpecError(option, f"{str(path)!r} is a file; give a folder for report.html, "
                                    "report.pdf and report.json.")
+    if path.is_dir() and not overwrite:
+        names = sorted(p.name for p in path.iterdir())
+        other = [n for n in names if n not in REPORT_FILES]
+        if other or (names and not _previous_report(path)):
+            shown = ", ".join(other[:3] or names[:3]) + (" …" if len(other or names) > 3 else "")
+            raise SpecError(option, f"folder {str(path)!r} already holds files that are not a lyapforce report "
+                                    f"({shown}); give an empty or new folder, or --overwrite to write report.html, "
+                                    "report.pdf and report.json into it (files of those names are replaced, the "
+                                    "others left alone).")
     parent = path if path.exists() else path.parent
     from lyapforce.runtime.io import OutputError, check_writable, missing_folder
 

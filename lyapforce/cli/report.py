@@ -84,6 +84,9 @@ def report_command(
         bool, typer.Option("--quick", help="Short simulations, a tiny campaign, a coarse region (previews).")
     ] = False,
     quiet: QuietFlag = False,
+    overwrite: Annotated[bool, typer.Option(
+        "--overwrite", help="Write into an --out folder that holds other files (a previous report is replaced "
+                            "without it).")] = False,
 ) -> None:
     """Run the main job (bounds, gains, certificate, simulations) and write its report."""
     from lyapforce.errors import SpecError
@@ -95,7 +98,7 @@ def report_command(
         from lyapforce.cli._shared import check_report_dir
 
         folder = DEFAULT_REPORT_DIR if out is None else out
-        check_report_dir(folder, "--out")
+        check_report_dir(folder, "--out", overwrite=overwrite)
     # Check the outputs before the job runs (it takes tens of seconds).
     output_path(html, "--html", (".html", ".htm"))
     output_path(pdf, "--pdf", (".pdf",))

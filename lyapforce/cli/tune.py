@@ -254,10 +254,15 @@ def tune_command(
         help="Also run the main job and write DIR/report.html, DIR/report.pdf and DIR/report.json "
         "(the machine-readable job result; schema: lyapforce/data/report.schema.json).",
     ),
+    overwrite: bool = typer.Option(
+        False, "--overwrite",
+        help="Write the --report files into a folder that holds other files (a previous report is replaced "
+             "without it).",
+    ),
 ) -> None:
     """Design certified gains: maximise the force-loop rate, then the dissipation margin."""
     if report is not None:
-        check_report_dir(report)
+        check_report_dir(report, overwrite=overwrite)
     problem_file = problem
     problem = flags.load(problem_file)
     if problem.gains is not None:
