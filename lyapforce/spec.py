@@ -1489,7 +1489,8 @@ class Problem:
         if own and self.workspace.branch not in own:
             raise SpecError(
                 "workspace.branch",
-                f"{known.title} with {self.robot.dof} joints has no inverse-kinematics branch "
+                f"{known.title} with {({3: 'three', 6: 'six'}).get(self.robot.dof, self.robot.dof)} joints has no "
+                "inverse-kinematics branch "
                 f"{shown(self.workspace.branch)}; its branches are {', '.join(own)}, or {WORST_BRANCH} "
                 "(every reachable branch, worst case).",
             )

@@ -657,7 +657,7 @@ class Arm6:
         """
         _x, p, R = self._target(x)
         if branch is not None and branch not in self.branch_names:
-            raise RobotModelError(f"{self.name} (6 joints) has no inverse-kinematics branch {branch!r}; its "
+            raise RobotModelError(f"{self.name} with six joints has no inverse-kinematics branch {branch!r}; its "
                                   f"branches are {', '.join(self.branch_names)}.")
         seeds = ([] if q_guess is None else [np.asarray(q_guess, dtype=float)])
         for s in itertools.chain(seeds, (s for s in self.branch_seeds(branch))):
