@@ -72,15 +72,6 @@ def check_report_dir(path: Path, option: str = "--report", *, overwrite: bool = 
     if path.exists() and not path.is_dir():
         raise SpecError(option, f"{str(path)!r} is a file; give a folder for report.html, "
                                    "report.pdf and report.json.")
-    if path.is_dir() and not overwrite:
-        names = sorted(p.name for p in path.iterdir())
-        other = [n for n in names if n not in REPORT_FILES]
-        if other or (names and not _previous_report(path)):
-            shown = ", ".join(other[:3] or names[:3]) + (" …" if len(other or names) > 3 else "")
-            raise SpecError(option, f"folder {str(path)!r} already holds files that are not a lyapforce report "
-                                    f"({shown}); give an empty or new folder, or --overwrite to write report.html, "
-                                    "report.pdf and report.json into it (files of those names are replaced, the "
-                                    "others left alone).")
     parent = path if path.exists() else path.parent
     from lyapforce.runtime.io import OutputError, check_writable, missing_folder
 
@@ -92,6 +83,15 @@ def check_report_dir(path: Path, option: str = "--report", *, overwrite: bool = 
             check_writable(path / name) if path.is_dir() else check_writable(path, folder=True)
     except OutputError as exc:
         raise SpecError(option, str(exc)) from None
+    if path.is_dir() and not overwrite:
+        names = sorted(p.name for p in path.iterdir())
+        other = [n for n in names if n not in REPORT_FILES]
+        if other or (names and not _previous_report(path)):
+            shown = ", ".join(other[:3] or names[:3]) + (" …" if len(other or names) > 3 else "")
+            raise SpecError(option, f"folder {str(path)!r} already holds files that are not a lyapforce report "
+                                    f"({shown}); give an empty or new folder, or --overwrite to write report.html, "
+                                    "report.pdf and report.json into it (files of those names are replaced, the "
+                                    "others left alone).")
 
 
 def write_job_folder(job, out_dir: Path) -> list[Path]:  # noqa: ANN001 - JobResult, imported lazily
