@@ -21,7 +21,7 @@ from typer.testing import CliRunner
 
 from lyapforce.cli import app
 from lyapforce.errors import SpecError
-from lyapforce.simulation.arm6 import compiled_core_lacks6, equilibrium6, simulate_arm6
+from lyapforce.simulation.arm6 import equilibrium6, simulate_arm6
 from lyapforce.spec import Gains, problem_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -52,9 +52,10 @@ def test_filtered_delayed_late_loop_reaches_the_6d_equilibrium(sensor):
     # a first-order filter, a sensor delay and a one-sample computation delay: the steady state
     # is still (12)-(13) in 6-D (2 s at 1 kHz)
     p = _problem(sensor=sensor, controller={"computation_delay": 1, "integral": "always"})
-    r = simulate_arm6(p, FAST, branch=BRANCH, duration=2.0, sample_period=T)
+    # the Python loop, the reference (the compiled core's run of it: tests/test_fastsim6_digital.py)
+    r = simulate_arm6(p, FAST, branch=BRANCH, duration=2.0, sample_period=T, engine="python")
     s = r.summary
-    assert s.engine == "python"  # auto: the compiled core does not run this loop
+    assert s.engine == "python"
     assert not s.diverged and s.contact_losses == 0
     x_inf, f_inf = equilibrium6(p, p.environment.stiffness)
     # tolerances: 1e-7 m in x = (p, L·φ), 1e-7 rad, 1e-4 N (the runs reach ~1e-9 m, 1e-8 rad, 1e-6 N)
@@ -74,7 +75,7 @@ def test_sensed_force_is_an_independent_first_order_filter_of_the_raw_force():
     # started at rest (m_{-1} = u_0), read after the update; written here from its definition
     fc, d = 40.0, 3
     p = _problem(sensor={"cutoff_hz": fc, "delay_samples": d})
-    r = simulate_arm6(p, FAST, branch=BRANCH, duration=0.5, sample_period=T)
+    r = simulate_arm6(p, FAST, branch=BRANCH, duration=0.5, sample_period=T, engine="python")
     S = r.t_samples.size
     np.testing.assert_allclose(r.t[:S], r.t_samples, rtol=0, atol=1e-15)  # record_every 1, substeps 1
     n6 = np.concatenate([p.environment.n, np.zeros(3)])
@@ -93,7 +94,7 @@ def test_sensed_force_is_an_independent_first_order_filter_of_the_raw_force():
 
 def _unplanned(controller, duration=0.6):
     p = _problem(controller=controller)
-    # the Python loop: the compiled core (which "auto" may pick for the printed integral) keeps no samples
+    # the Python loop, the reference (the compiled core runs the variants too: tests/test_fastsim6_digital.py)
     return p, simulate_arm6(p, FAST, branch=BRANCH, duration=duration, sample_period=T, scenario="unplanned",
                             engine="python")
 
@@ -133,7 +134,7 @@ def test_clamped_integral_stays_within_its_limit_and_reaches_it():
 def test_ramp_moves_the_set_point_at_the_speed_limit_in_x():
     v = 0.1
     p = _problem(controller={"approach_speed_limit": v})
-    r = simulate_arm6(p, FAST, branch=BRANCH, duration=0.5, sample_period=T, scenario="unplanned")
+    r = simulate_arm6(p, FAST, branch=BRANCH, duration=0.5, sample_period=T, scenario="unplanned", engine="python")
     xd = r.x_d
     steps = np.linalg.norm(np.diff(xd, axis=0), axis=1)
     assert np.all(steps <= v * T * (1 + 1e-9))  # never faster than v in x = (p, L·φ)
@@ -149,15 +150,6 @@ def test_computation_delay_changes_the_run_and_nothing_else_at_the_first_sample(
     # the first period holds w_0 either way; after it the late command shows
     np.testing.assert_array_equal(runs[0].q[1], runs[1].q[1])
     assert np.max(np.abs(runs[0].q[-1] - runs[1].q[-1])) > 1e-9
-
-
-def test_the_compiled_core_is_refused_by_name_beyond_its_loop():
-    p = _problem(sensor={"cutoff_hz": 50.0}, controller={"computation_delay": 1})
-    assert compiled_core_lacks6(p.sensor, p.controller) == ("sensor.cutoff_hz", "controller.computation_delay")
-    with pytest.raises(SpecError, match="python") as info:
-        simulate_arm6(p, FAST, branch=BRANCH, duration=0.01, sample_period=T, engine="compiled")
-    assert info.value.field == "engine" and "sensor.cutoff_hz" in info.value.message
-    assert compiled_core_lacks6(_problem().sensor, _problem().controller) == ()
 
 
 def test_noise_and_a_continuous_sensor_chain_are_refused_by_the_run():
@@ -228,7 +220,8 @@ def test_simulate_cli_runs_the_six_dof_digital_loop(tmp_path):
     r = CliRunner().invoke(app, ["simulate", str(path), *GAIN_FLAGS, "--duration", "0.3", "--json"])
     assert r.exit_code == 0, r.output
     s = json.loads(r.stdout)["summary"]
-    assert s["engine"] == "python" and s["digital_loop"]["delay_samples"] == 1
+    # either loop runs it (auto: compiled once its digital kernel is cached, else Python for 300 steps)
+    assert s["engine"] in ("python", "compiled") and s["digital_loop"]["delay_samples"] == 1
     assert "50 Hz first-order digital" in s["digital_loop"]["description"]
 
 

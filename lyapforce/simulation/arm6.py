@@ -43,9 +43,9 @@ from the start's x to x_d on a straight line in x = (p, L·φ) at that speed (th
 part included), as the exported controller does. Sensor noise is not modelled at m = 6.
 
 The compiled core :mod:`lyapforce.simulation.fastsim6` (``engine``) runs the continuous-time
-loop and the digital loop with an ideal sensor and the printed integral (no ramp, no
-computation delay); anything more runs here (``engine = "auto"``) and ``engine =
-"compiled"`` is refused, naming it. This Python loop is its reference.
+loop and the whole digital loop above (sensor chain, integral variants, ramp, computation
+delay) under the law (16); full compensation runs here only (``engine = "compiled"`` is
+refused, naming it). This Python loop is its reference.
 """
 
 from __future__ import annotations
@@ -247,10 +247,10 @@ class Arm6Result:
     ``V`` (N,): V(t) = ½ zᵀPz of (29)-(30) at m = 6 with the certificate's ``rho`` at every kept
     sample (None when no ρ was given, or the run diverged).
 
-    A digital run of the Python loop also keeps, at every sample ``t_j`` (``t_samples``, (S,)),
+    A digital run (either loop) also keeps, at every sample ``t_j`` (``t_samples``, (S,)),
     what the controller saw and held: the measured force ``m_j`` after the sensor chain
     (``f_measured``, (S, 6), N), the integral ``σ_j`` the command used (``force_integral``, (S,
-    6), N·s) and the set point (``x_d``, (S, 6)); None for a continuous-time or compiled run.
+    6), N·s) and the set point (``x_d``, (S, 6)); None for a continuous-time run.
     """
 
     summary: Arm6Summary
@@ -309,11 +309,12 @@ class Arm6RunOptions:
         the 3-coordinate simulation).
     engine : Engine
         ``compiled``: the numba loop of :mod:`lyapforce.simulation.fastsim6` (compiled on first
-        use, then cached on disk; ZOH with an ideal sensor and the printed integral only);
+        use, then cached on disk, a kernel for continuous time and one for the digital loop;
+        the law (16) only);
         ``python``: the reference loop here; ``auto``: compiled when the loop is one the compiled
-        core runs and its kernel is already compiled or cached, or the run is long enough to
-        repay the compile (:data:`lyapforce.simulation.fastsim6.COMPILE_WORTH_STEPS6` steps),
-        else the Python loop.
+        core runs and its kernel (continuous or digital) is already compiled or cached, or the
+        run is long enough to repay the compile
+        (:data:`lyapforce.simulation.fastsim6.COMPILE_WORTH_STEPS6` steps), else the Python loop.
     sensor : SensorSpec, optional
         The force sensor of a digital run (filter, delay; default the problem's ``[sensor]``).
         Noise is not modelled at m = 6 (refused).
@@ -412,11 +413,10 @@ def simulate_arm6(
     n_steps = max(1, int(round(T_end / h)))
     beyond = compiled_core_lacks6(sensor, cspec) if digital else ()
     if beyond and _opts.engine == Engine.COMPILED:
-        raise SpecError("engine", f"the compiled 6-joint core runs ZOH with an ideal force sensor and the printed "
-                        f"integral only; this run's loop has {', '.join(beyond)}: use engine = 'python' (or 'auto', "
-                        "which picks the Python loop for it).")
+        raise SpecError("engine", f"the compiled 6-joint core does not model {', '.join(beyond)}: use engine = "
+                        "'python' (or 'auto', which picks the Python loop for it).")
     engine = (Engine.PYTHON if _opts.controller == Controller.FULL or beyond
-              else _engine6(_opts.engine, arm, n_steps))
+              else _engine6(_opts.engine, arm, n_steps, digital))
     L = arm.L
     c = {
         "convention": "x = (p, L·φ), R = exp([φ]×) R₀",
@@ -435,53 +435,59 @@ def simulate_arm6(
 
         common["digital_loop"] = DigitalLoop(float(_opts.sample_period), sensor, cspec.computation_delay,
                                              cspec.integral, cspec).document()
+    ctl = None  # a digital run's sample: the 3-coordinate loop's code (lyapforce.simulation.digital)
+    if digital:
+        ctl = SampleController(sensor, float(_opts.sample_period), cspec, n=task.n6, f_d=task.f_d,
+                               f_dn=float(problem.task.force))
+    lyapunov = _lyapunov6(arm, gains, _opts.rho, task, _opts.controller, digital)
     if engine == Engine.COMPILED:
         from lyapforce.simulation import fastsim6
 
+        setup = task.setup
         t0 = time.perf_counter()
         r6 = fastsim6.run6(fastsim6.arm6_model(arm), fastsim6.Run6(
             q0=task.q0, x_d=task.x_d, f_d=task.f_d, n=task.n_p, x0=task.x0p, k=task.k, R0=arm.R0, L=L,
-            gains=gains, **timing))
+            gains=gains, sample=ctl, ramp_from=None if setup is None else setup.ramp_from,
+            ramp_speed=None if setup is None else setup.ramp_speed, **timing))
         wall = time.perf_counter() - t0
+        samples = None
+        if digital:
+            samples = {"t": r6.t_samples, "f_measured": r6.f_measured, "force_integral": r6.force_integral,
+                       "x_d": r6.x_d_samples}
         return _result(common, r6.t, r6.q, r6.x, r6.f, wall=wall, task=task, L=L, max_pen=r6.max_penetration,
-                       losses=r6.contact_losses, diverged=r6.diverged,
-                       states={"qd": r6.qd, "w": r6.w, "x_d": np.broadcast_to(task.x_d, r6.x.shape)},
-                       lyapunov=_lyapunov6(arm, gains, _opts.rho, task, _opts.controller, digital))
+                       losses=r6.contact_losses, diverged=r6.diverged, samples=samples,
+                       states={"qd": r6.qd, "w": r6.w, "x_d": r6.x_d}, lyapunov=lyapunov)
     m_d = None
     if _opts.controller == Controller.FULL:
         m_d = (float(np.linalg.eigvalsh(arm.operational(task.q0).B)[-1]) if _opts.desired_mass is None
                else float(_opts.desired_mass))
     common["desired_mass"] = m_d
-    ctl = None  # a digital run's sample: the 3-coordinate loop's code (lyapforce.simulation.digital)
-    if digital:
-        ctl = SampleController(sensor, float(_opts.sample_period), cspec, n=task.n6, f_d=task.f_d,
-                               f_dn=float(problem.task.force))
-    return _python_loop6(arm, gains, task, common, m_d=m_d, ctl=ctl,
-                         lyapunov=_lyapunov6(arm, gains, _opts.rho, task, _opts.controller, digital), **timing)
+    return _python_loop6(arm, gains, task, common, m_d=m_d, ctl=ctl, lyapunov=lyapunov, **timing)
 
 
 def compiled_core_lacks6(sensor: SensorSpec, cspec: ControllerSpec) -> tuple[str, ...]:
-    """What a digital loop has beyond the compiled 6-joint core's (ZOH, ideal sensor, printed
-    integral, no ramp, no computation delay), by field name; empty when the core runs it.
+    """What a digital loop has beyond the compiled 6-joint core's, by field name; empty when the
+    core runs it.
+
+    The core runs the whole digital loop of the Python loop (the sensor chain: digital or analog
+    filter of order 1 or 2, the sensor delay; the integral variants; the set-point ramp; the
+    computation delay) except sensor noise, which the 6-joint simulation does not model in
+    either loop (:func:`simulate_arm6` refuses it by name before choosing one).
 
     Parameters
     ----------
     sensor : SensorSpec
         The force sensor.
     cspec : ControllerSpec
-        The ``[controller]`` table.
+        The ``[controller]`` table (every key of it runs compiled).
 
     Returns
     -------
     tuple of str
-        E.g. ``("sensor.cutoff_hz", "controller.computation_delay")``.
+        ``("sensor.noise_std",)`` for a noisy sensor, else ``()``.
     """
-    return tuple(name for name, v in (
-        ("sensor.cutoff_hz", sensor.cutoff_hz is not None),
-        ("sensor.delay_samples", bool(sensor.delay_samples)),
-        ("controller.integral", cspec.integral != IntegralVariant.ALWAYS),
-        ("controller.approach_speed_limit", cspec.approach_speed_limit is not None),
-        ("controller.computation_delay", bool(cspec.computation_delay))) if v)
+    del cspec  # every [controller] key runs compiled
+    return ("sensor.noise_std",) if sensor.noise_std else ()
 
 
 def _validated_loop6(o: Arm6RunOptions, sensor: SensorSpec, cspec: ControllerSpec, duration: float) -> None:
@@ -692,7 +698,7 @@ def _python_loop6(arm: Arm6, gains: Gains, task: _Task6, common: dict[str, Any],
             break
         x = arm.coords(q)
         f, pen = contact(x)
-        # contact, losses and the kept samples (fastsim6._loop6 counts them the same way)
+        # contact, losses and the kept samples (fastsim6._loop6 and _digital6 count them the same way)
         max_pen = max(max_pen, pen)
         if pen > 0.0:
             in_contact = True
@@ -730,28 +736,34 @@ def prepare6(problem: Problem, gains: Gains, arm: Arm6, steps: int, branch: str 
     Returns
     -------
     bool
-        Whether the compiled core is loaded (``engine="auto"`` will use it); False, with nothing
-        compiled, when the problem's digital loop has more than the core runs
+        Whether the kernel of the problem's loop (continuous, or digital when
+        ``simulation.sample_period > 0``) is loaded (``engine="auto"`` will use it); False, with
+        nothing compiled, when the problem's digital loop has more than the core runs
         (:func:`compiled_core_lacks6`).
     """
     from lyapforce.simulation import fastsim6
 
     if fastsim6.unsupported_reason6(arm) is not None:
         return False
-    if problem.simulation.sample_period > 0 and compiled_core_lacks6(problem.sensor, problem.controller):
+    T = float(problem.simulation.sample_period)
+    if T > 0 and compiled_core_lacks6(problem.sensor, problem.controller):
         return False  # the problem's digital loop runs in the Python loop: nothing to compile for it
-    if not (fastsim6.is_ready6() or int(steps) >= fastsim6.COMPILE_WORTH_STEPS6):
+    if not (fastsim6.is_ready6(T > 0) or int(steps) >= fastsim6.COMPILE_WORTH_STEPS6):
         return False
-    try:  # one step on the compiled engine loads (or compiles) the kernel into this process
-        simulate_arm6(problem, gains, arm=arm, branch=branch, duration=DEFAULT_STEP, sample_period=0.0,
-                      engine="compiled")
+    # one step (one sample of a digital loop, any sensor chain and variant: the kernel is the same
+    # machine code for all) on the compiled engine loads, or compiles, the run's kernel into this process
+    plain = dict(sensor=SensorSpec(), controller_spec=ControllerSpec()) if T > 0 else {}
+    try:
+        simulate_arm6(problem, gains, arm=arm, branch=branch, duration=T if T > 0 else DEFAULT_STEP,
+                      sample_period=T, engine="compiled", **plain)
     except LyapforceError:  # a start the arm cannot reach is left to the runs, which report it
-        return fastsim6.is_ready6()
+        return fastsim6.is_ready6(T > 0)
     return True
 
 
-def _engine6(engine: Engine, arm: Arm6, steps: int) -> Engine:
-    """The loop a 6-DOF run uses (see :class:`Arm6RunOptions`)."""
+def _engine6(engine: Engine, arm: Arm6, steps: int, digital: bool = False) -> Engine:
+    """The loop a 6-DOF run uses (see :class:`Arm6RunOptions`); ``digital``: the run's kernel is
+    the digital loop's (T > 0), which is compiled and cached apart from the continuous one."""
     from lyapforce.simulation import fastsim6
 
     if engine == Engine.PYTHON:
@@ -761,7 +773,7 @@ def _engine6(engine: Engine, arm: Arm6, steps: int) -> Engine:
         if engine == Engine.COMPILED:
             raise SpecError("engine", f"{reason}; use engine = 'python' (or 'auto').")
         return Engine.PYTHON
-    if engine == Engine.COMPILED or fastsim6.is_ready6() or steps >= fastsim6.COMPILE_WORTH_STEPS6:
+    if engine == Engine.COMPILED or fastsim6.is_ready6(digital) or steps >= fastsim6.COMPILE_WORTH_STEPS6:
         return Engine.COMPILED
     return Engine.PYTHON
 

@@ -1158,31 +1158,44 @@ _INTEGRAL_INDEX = INTEGRAL_CODES
 
 def _ramp(r: CompiledRun) -> tuple:
     """The kernels' ramp tuple of :func:`_setpoint` (speed 0: x_d steps at ``t_switch``)."""
-    if r.ramp_speed is None or r.ramp_from is None:
-        z = np.zeros(3)
-        return (float(r.t_switch), 0.0, z, z, 0.0)
-    start = np.array(r.ramp_from, dtype=float)
-    direction = np.array(r.x_d1, dtype=float) - start
-    return (float(r.t_switch), float(r.ramp_speed), start, direction, float(np.linalg.norm(direction)))
+    return _ramp_of(r.t_switch, r.ramp_speed, r.ramp_from, r.x_d1)
+
+
+def _ramp_of(t_switch: float, speed: float | None, start: Array | None, target: Array) -> tuple:
+    """The ramp tuple of :func:`_setpoint` for a set point of any dimension (3 here, 6 in
+    :mod:`lyapforce.simulation.fastsim6`): from ``start`` to ``target`` at ``speed`` from
+    ``t_switch`` on; no speed or start: a step at ``t_switch``."""
+    if speed is None or start is None:
+        z = np.zeros(np.shape(target))
+        return (float(t_switch), 0.0, z, z, 0.0)
+    start = np.array(start, dtype=float)
+    direction = np.array(target, dtype=float) - start
+    return (float(t_switch), float(speed), start, direction, float(np.linalg.norm(direction)))
 
 
 def _chain_arrays(r: CompiledRun) -> tuple:
     """The kernels' sensor chain tuple (see :func:`_digital`): empty filters have no rows."""
+    return _chain_of(r.delay_samples, r.digital_filter, r.analog_filter)
+
+
+def _chain_of(delay_samples: int, digital_filter: tuple | None, analog_filter: tuple | None) -> tuple:
+    """The sensor chain tuple of :func:`_digital` (and of :mod:`lyapforce.simulation.fastsim6`)
+    from the delay (samples) and the filters of :func:`lyapforce.simulation.digital.sensor_filters`."""
     none = (np.zeros((0, 0)), np.zeros(0), np.zeros(0))
-    if r.digital_filter is None:
+    if digital_filter is None:
         Pf, gf, cf, rest = *none, np.zeros(0)
     else:
-        Pf = np.ascontiguousarray(r.digital_filter[0], dtype=float)
-        gf = np.ascontiguousarray(np.asarray(r.digital_filter[1], dtype=float).reshape(-1))
-        cf = np.ascontiguousarray(np.asarray(r.digital_filter[2], dtype=float).reshape(-1))
+        Pf = np.ascontiguousarray(digital_filter[0], dtype=float)
+        gf = np.ascontiguousarray(np.asarray(digital_filter[1], dtype=float).reshape(-1))
+        cf = np.ascontiguousarray(np.asarray(digital_filter[2], dtype=float).reshape(-1))
         rest = np.linalg.solve(np.eye(Pf.shape[0]) - Pf, gf)
-    if r.analog_filter is None:
+    if analog_filter is None:
         Af, bf, ca = none
     else:
-        Af = np.ascontiguousarray(r.analog_filter[0], dtype=float)
-        bf = np.ascontiguousarray(np.asarray(r.analog_filter[1], dtype=float).reshape(-1))
-        ca = np.ascontiguousarray(np.asarray(r.analog_filter[2], dtype=float).reshape(-1))
-    return (int(r.delay_samples), Pf, gf, cf, rest, Af, bf, ca)
+        Af = np.ascontiguousarray(analog_filter[0], dtype=float)
+        bf = np.ascontiguousarray(np.asarray(analog_filter[1], dtype=float).reshape(-1))
+        ca = np.ascontiguousarray(np.asarray(analog_filter[2], dtype=float).reshape(-1))
+    return (int(delay_samples), Pf, gf, cf, rest, Af, bf, ca)
 
 
 #: Integration samples above which compiling the kernels pays for itself. A cold compile costs

@@ -12,11 +12,24 @@ is the derivation's generated component form (``control_laws().component``), com
 Python loop of :mod:`lyapforce.simulation.arm6` stays the independent reference the tests
 compare whole runs against.
 
-A digital run here is ZOH at T with an ideal force sensor and the printed integral, the command
-applied at the sample it is computed from, x_d held: a loop with more (a filter, a sensor delay,
-an integral variant, a set-point ramp, a computation delay;
-:func:`lyapforce.simulation.arm6.compiled_core_lacks6`) runs in the Python loop, which takes each
-sample from :class:`lyapforce.simulation.digital.SampleController`.
+The digital loop (T > 0) is that of the Python loop, which takes each sample from
+:class:`lyapforce.simulation.digital.SampleController`, in the order of
+:mod:`lyapforce.analysis.digital_loop`: the set point (moved from the start's x on a straight line
+in x = (p, L·φ) at ``controller.approach_speed_limit``, or held), the sensor chain (an analog
+filter of order 1 or 2 integrated with the plant before the sampler, or a digital one on the
+samples; the delay line), the command from the integral before its update, the integral update
+as its variant says (``always``, ``in_contact``, ``clamped``), the computation delay and the
+torque held over ``substeps`` RK4 steps. The kernel, :func:`_digital6`, takes that loop's pieces
+from the 3-joint core :mod:`lyapforce.simulation.fastsim` rather than retyping them: the chain
+and ramp tuples (``_chain_of``, ``_ramp_of``, built from the run's ``SampleController``), the set
+point (``_setpoint``), the filter updates (``_affine_columns``, ``_row_times``), the held plant
+steps (``_rk4_hold``; ``_analog_hold`` with the analog filter), and the integral update, the
+derivation's generated rectangle rule (``_integral``). Sensor noise is not modelled at m = 6 (in
+either loop). The compiled runs keep what the Python loop keeps, every sample included
+(``tests/test_fastsim6_digital.py`` compares them feature by feature).
+
+The continuous-time loop (:func:`_loop6`) and the digital one are two kernels, each compiled on
+first use and cached on disk apart (:func:`is_ready6`).
 """
 
 from __future__ import annotations
@@ -27,16 +40,16 @@ from typing import Any
 
 import numpy as np
 
-from lyapforce.errors import interrupted
 from lyapforce.simulation import fastsim as _fs
 
 __all__ = ["Run6", "Record6", "arm6_model", "unsupported_reason6", "pose6", "run6", "is_ready6",
            "COMPILE_WORTH_STEPS6"]
 
 #: Integration steps of 6-joint runs that repay compiling this core (``engine="auto"``): the
-#: compile took 31 s on the 2-core machine and the Python loop 1.4 ms a step (0.7× real time at
-#: 1 ms), so about 22,000 steps of the Python loop pay for it; compiled, a step costs 17 µs. The
-#: compiled kernel is cached on disk, so the compile is paid once per installation.
+#: compile took 31 s on the 2-core machine (35 s for the digital loop's kernel) and the Python
+#: loop 1.4 ms a step (0.7× real time at 1 ms), so about 22,000 steps of the Python loop pay for
+#: it; compiled, a step costs 15-17 µs. Each kernel is cached on disk, so its compile is paid
+#: once per installation.
 COMPILE_WORTH_STEPS6 = 25_000
 
 Array = np.ndarray
@@ -187,9 +200,37 @@ def pose6(model: _fs.CompiledModel, q: Array, R0: Array, L: float) -> dict[str, 
 
 
 # --------------------------------------------------------------------------- the loop
+@_njit_inline
+def _bad(q: Array, qd: Array) -> bool:
+    """The divergence test of the Python loop: a non-finite state or a joint speed above QD_MAX."""
+    for j in range(q.shape[0]):
+        if not (math.isfinite(q[j]) and math.isfinite(qd[j])) or abs(qd[j]) > QD_MAX:
+            return True
+    return False
+
+
+@_njit_inline
+def _torque(gains, x, Jx, qd, x_d, f_d, f, w, g):  # noqa: ANN001, ANN202
+    """The law's joint torque ``τ = J_xᵀ (u − g) + g_Q`` (3c)-(3d), ``u − g`` the generated
+    component form of (16) on the six components (``g = 0``), at ``ẋ = J_x q̇``."""
+    n = qd.shape[0]
+    xdot = np.zeros(6)
+    for a in range(6):
+        for j in range(n):
+            xdot[a] += Jx[a, j] * qd[j]
+    u = _component(gains[0], gains[1], gains[2], gains[3], x, xdot, x_d, f_d, f, w, 0.0)
+    tau = np.empty(n)
+    for j in range(n):
+        s = g[j]
+        for a in range(6):
+            s += Jx[a, j] * u[a]
+        tau[j] = s
+    return tau
+
+
 @_njit
-def _deriv(mdl, q, qd, w, tau, held, gains, x_d, f_d, nrm, c0, k, R0T, L, ws):  # noqa: ANN001, ANN202
-    """``(q̇, q̈, ẇ)`` of the closed loop (the law at this state unless ``held``) and x, f."""
+def _deriv(mdl, q, qd, w, gains, x_d, f_d, nrm, c0, k, R0T, L, ws):  # noqa: ANN001, ANN202
+    """``(q̈, ẇ)`` of the continuous closed loop (the law at this state) and x, f, the penetration."""
     x, Jx, M, b, g = _pose6(mdl, q, qd, ws, R0T, L)
     n = q.shape[0]
     pen = nrm[0] * x[0] + nrm[1] * x[1] + nrm[2] * x[2] - c0
@@ -197,53 +238,32 @@ def _deriv(mdl, q, qd, w, tau, held, gains, x_d, f_d, nrm, c0, k, R0T, L, ws):  
     if pen > 0.0:
         for a in range(3):
             f[a] = k * pen * nrm[a]
-    if not held:
-        xdot = np.zeros(6)
-        for a in range(6):
-            for j in range(n):
-                xdot[a] += Jx[a, j] * qd[j]
-        u = _component(gains[0], gains[1], gains[2], gains[3], x, xdot, x_d, f_d, f, w, 0.0)
-        tau = np.empty(n)
-        for j in range(n):
-            s = g[j]
-            for a in range(6):
-                s += Jx[a, j] * u[a]
-            tau[j] = s
+    tau = _torque(gains, x, Jx, qd, x_d, f_d, f, w, g)
     rhs = np.empty(n)
     for j in range(n):
         s = tau[j] - b[j]
         for a in range(3):
             s -= Jx[a, j] * f[a]
         rhs[j] = s
-    return _fs._solve(M, rhs), f_d - f, tau, x, f, pen
+    return _fs._solve(M, rhs), f_d - f, x, f, pen
 
 
 @_fs._keyed_on_laws
 @_njit
-def _loop6(mdl, q0, x_d, f_d, nrm, c0, k, R0T, L, gains, h, n_steps, substeps, digital, record_every):  # noqa: ANN001, ANN202
-    """RK4 on ``(q, q̇, w)``, the loop of ``arm6.simulate_arm6`` step for step. The state after a
-    step is measured (contact, losses, record) by the next step's first stage, which evaluates
-    the dynamics there anyway; at a sample of a digital run that stage also computes the torque
-    held over the period."""
+def _loop6(mdl, q0, x_d, f_d, nrm, c0, k, R0T, L, gains, h, n_steps, record_every):  # noqa: ANN001, ANN202
+    """RK4 on ``(q, q̇, w)`` in continuous time, the loop of ``arm6.simulate_arm6`` step for step.
+    The state after a step is measured (contact, losses, record) by the next step's first stage,
+    which evaluates the dynamics there anyway."""
     n = q0.shape[0]
     n_rec = n_steps // record_every + 2
     t_o, q_o, x_o, f_o = np.empty(n_rec), np.empty((n_rec, n)), np.empty((n_rec, 6)), np.empty((n_rec, 6))
     qd_o, w_o = np.empty((n_rec, n)), np.empty((n_rec, 6))
     ws = _fs._workspace(n)
     q, qd, w = q0.copy(), np.zeros(n), np.zeros(6)
-    tau = np.zeros(n)
     rec = 0
     max_pen, losses, in_contact, diverged, done = 0.0, 0, False, False, 0
     for i in range(n_steps + 1):
-        held = digital and i % substeps != 0  # at a sample (or in continuous time) the law acts
-        a1, w1, tau1, x, f, pen = _deriv(mdl, q, qd, w, tau, held, gains, x_d, f_d, nrm, c0, k, R0T, L, ws)
-        w_kept = w  # the integral at this state, before a sample's update (as the Python loop keeps it)
-        if digital:
-            w1 = np.zeros(6)  # the integral is held with the sample ...
-            if not held:  # ... and updated at it, after the command (rectangle rule)
-                tau = tau1
-                if i < n_steps:
-                    w = _integral(h * substeps, w, f_d, f)
+        a1, w1, x, f, pen = _deriv(mdl, q, qd, w, gains, x_d, f_d, nrm, c0, k, R0T, L, ws)
         # the state after step i - 1: contact, losses and the kept samples
         if i > 0:
             max_pen = max(max_pen, pen)
@@ -254,39 +274,160 @@ def _loop6(mdl, q0, x_d, f_d, nrm, c0, k, R0T, L, gains, h, n_steps, substeps, d
                 in_contact = False
         if i == 0 or i % record_every == 0 or i == n_steps:
             t_o[rec], q_o[rec], x_o[rec], f_o[rec] = i * h, q, x, f
-            qd_o[rec], w_o[rec] = qd, w_kept
+            qd_o[rec], w_o[rec] = qd, w
             rec += 1
         if i == n_steps:
             break
-        hold = digital
         v1 = qd
-        a2, w2, _, _, _, _ = _deriv(mdl, q + 0.5 * h * v1, qd + 0.5 * h * a1, w + 0.5 * h * w1, tau, hold,
-                                    gains, x_d, f_d, nrm, c0, k, R0T, L, ws)
+        a2, w2, _, _, _ = _deriv(mdl, q + 0.5 * h * v1, qd + 0.5 * h * a1, w + 0.5 * h * w1,
+                              gains, x_d, f_d, nrm, c0, k, R0T, L, ws)
         v2 = qd + 0.5 * h * a1
-        a3, w3, _, _, _, _ = _deriv(mdl, q + 0.5 * h * v2, qd + 0.5 * h * a2, w + 0.5 * h * w2, tau, hold,
-                                    gains, x_d, f_d, nrm, c0, k, R0T, L, ws)
+        a3, w3, _, _, _ = _deriv(mdl, q + 0.5 * h * v2, qd + 0.5 * h * a2, w + 0.5 * h * w2,
+                              gains, x_d, f_d, nrm, c0, k, R0T, L, ws)
         v3 = qd + 0.5 * h * a2
-        a4, w4, _, _, _, _ = _deriv(mdl, q + h * v3, qd + h * a3, w + h * w3, tau, hold,
-                                    gains, x_d, f_d, nrm, c0, k, R0T, L, ws)
+        a4, w4, _, _, _ = _deriv(mdl, q + h * v3, qd + h * a3, w + h * w3,
+                              gains, x_d, f_d, nrm, c0, k, R0T, L, ws)
         v4 = qd + h * a3
         q = q + h / 6 * (v1 + 2 * v2 + 2 * v3 + v4)
         qd = qd + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
-        if not digital:
-            w = w + h / 6 * (w1 + 2 * w2 + 2 * w3 + w4)
+        w = w + h / 6 * (w1 + 2 * w2 + 2 * w3 + w4)
         done = i + 1
-        bad = False
-        for j in range(n):
-            if not (math.isfinite(q[j]) and math.isfinite(qd[j])) or abs(qd[j]) > QD_MAX:
-                bad = True
-        if bad:
+        if _bad(q, qd):
             diverged = True
             break
     return rec, done, diverged, max_pen, losses, t_o, q_o, x_o, f_o, qd_o, w_o
 
 
+@_fs._keyed_on_laws
+@_njit
+def _digital6(mdl, q0, x_d1, f_d, nrm, c0, k, R0T, L, gains, h, T, n_steps, substeps, record_every,  # noqa: ANN001, ANN202
+              chain, ctrl, ramp):
+    """The digital loop of ``arm6.simulate_arm6`` step for step: at every ``substeps``-th RK4 step
+    one sample in the order of :mod:`lyapforce.analysis.digital_loop` (the numbered comments,
+    those of ``fastsim._digital`` and of :class:`lyapforce.simulation.digital.SampleController`),
+    then the plant over the step with the torque held (zero-order hold).
+
+    ``chain``, ``ctrl`` and ``ramp`` are the 3-joint kernel's (``fastsim._chain_of``, its
+    ``ctrl`` tuple, ``fastsim._ramp_of`` in x = (p, L·φ)). The sensor chain runs on the plane's
+    force ``f_p`` (3 components): with ``n = (n_p, 0)`` the moment components of f are zero and
+    a linear filter and a delay line keep them zero, which is what the Python loop's chain on six
+    components gives them; the law and the integral take ``m = (m_p, 0)``. The state after a step
+    is measured (contact, losses, record) at the start of the next, whose first RK4 stage and,
+    at a sample, whose command use the same kinematics.
+    """
+    delay, Pf, gf, cf, xrest, Af, bfa, ca = chain
+    variant, threshold, limit, late = ctrl
+    ramped = ramp[1] > 0.0
+    nf, na = Pf.shape[0], Af.shape[0]
+    n = q0.shape[0]
+    t_smp = h * substeps  # the samples' clock, t_j = j h substeps (the Python loop's; T steps the integral)
+    n_rec = n_steps // record_every + 2
+    n_smp = (n_steps + substeps - 1) // substeps
+    t_o, q_o, x_o, f_o = np.empty(n_rec), np.empty((n_rec, n)), np.empty((n_rec, 6)), np.empty((n_rec, 6))
+    qd_o, w_o, xd_o = np.empty((n_rec, n)), np.empty((n_rec, 6)), np.empty((n_rec, 6))
+    ts_o, fm_o, ws_o, xds_o = np.empty(n_smp), np.empty((n_smp, 6)), np.empty((n_smp, 6)), np.empty((n_smp, 6))
+    ws, wk = _fs._workspace(n), _fs._workspace(n)  # the step start's and the stages' work arrays
+    stage = np.empty((4, n))
+    q, qd, w = q0.copy(), np.zeros(n), np.zeros(6)
+    x_d = x_d1
+    line = np.zeros((max(delay, 1), 3))  # the delay line, a ring buffer of d samples
+    head = 0
+    Xd = np.zeros((nf, 3))
+    Xa = np.zeros((na, 3))
+    tau, tau_late = np.zeros(n), np.zeros(n)
+    fm = np.zeros(6)
+    rec, smp = 0, 0
+    max_pen, losses, in_contact, diverged, done = 0.0, 0, False, False, 0
+    for i in range(n_steps + 1):
+        x, Jx, M, b, g = _pose6(mdl, q, qd, ws, R0T, L)
+        pen = nrm[0] * x[0] + nrm[1] * x[1] + nrm[2] * x[2] - c0
+        fp = (k * pen) * nrm if pen > 0.0 else np.zeros(3)
+        f = np.zeros(6)
+        f[0], f[1], f[2] = fp[0], fp[1], fp[2]
+        # the state after step i - 1: contact, losses and the kept samples
+        if i > 0:
+            max_pen = max(max_pen, pen)
+            if pen > 0.0:
+                in_contact = True
+            elif in_contact:
+                losses += 1
+                in_contact = False
+        if i == 0 or i % record_every == 0 or i == n_steps:
+            t_o[rec], q_o[rec], x_o[rec], f_o[rec] = i * h, q, x, f
+            qd_o[rec], w_o[rec], xd_o[rec] = qd, w, x_d
+            rec += 1
+        if i == n_steps:
+            break
+        if i % substeps == 0:
+            j = i // substeps
+            if ramped:
+                x_d = _fs._setpoint(j * t_smp, x_d1, x_d1, ramp)
+            # 1. sense: the contact force, or the analog filter's output (at rest on the first force)
+            if na > 0:
+                if j == 0:
+                    Xa[0] = fp
+                m3 = _fs._row_times(ca, Xa)
+            else:
+                m3 = fp
+            # 2. delay line (before the first sample it holds the first sample)
+            if delay > 0:
+                if j == 0:
+                    for r in range(delay):
+                        line[r] = m3
+                out = line[head].copy()
+                line[head] = m3
+                head = (head + 1) % delay
+                m3 = out
+            # 3. digital filter, updated with the current sample and read after the update
+            if nf > 0:
+                if j == 0:  # at rest: the steady state of the first sample
+                    for r in range(nf):
+                        Xd[r] = xrest[r] * m3
+                Xd = _fs._affine_columns(Pf, gf, Xd, m3, nf)  # Φ_f X + Γ_f mᵀ
+                m3 = _fs._row_times(cf, Xd)
+            fm = np.zeros(6)
+            fm[0], fm[1], fm[2] = m3[0], m3[1], m3[2]
+            # 4. command from the integral before its update: τ = J_xᵀ (u − g) + g_Q, u_i of (16)
+            tau = _torque(gains, x, Jx, qd, x_d, f_d, fm, w, g)
+            ts_o[smp], fm_o[smp], ws_o[smp], xds_o[smp] = j * t_smp, fm, w, x_d
+            smp += 1
+            # 5. integral update (rectangle rule, held with the sample), as the variant says
+            if variant == 0:
+                w = _integral(T, w, f_d, fm)
+            elif variant == 1:
+                if nrm[0] * fm[0] + nrm[1] * fm[1] + nrm[2] * fm[2] > threshold:
+                    w = _integral(T, w, f_d, fm)
+            else:  # clamped: anti-windup, ||w|| <= limit
+                w = _integral(T, w, f_d, fm)
+                norm = math.sqrt(_fs._dot(w, w))
+                if norm > limit:
+                    w = w * (limit / norm)
+            # 6. computation delay: hold the previous sample's command (the first's on the first)
+            if late:
+                if j == 0:
+                    tau_late[:] = tau
+                tau, tau_late = tau_late, tau
+        # 7. the plant over the step with tau held (the analog filter integrated alongside)
+        if na > 0:
+            q, qd, Xa = _fs._analog_hold(mdl, q, qd, Xa, tau, h, 1, Af, bfa, nrm, c0, k, wk)
+        else:
+            rhs = np.empty(n)
+            for c in range(n):
+                rhs[c] = tau[c] - b[c] - (Jx[0, c] * fp[0] + Jx[1, c] * fp[1] + Jx[2, c] * fp[2])
+            a1 = _fs._solve(M, rhs)
+            _fs._rk4_hold(mdl, q, qd, a1, tau, h, nrm, c0, k, wk, stage)
+        done = i + 1
+        if _bad(q, qd):
+            diverged = True
+            break
+    return (rec, done, diverged, max_pen, losses, t_o, q_o, x_o, f_o, qd_o, w_o, xd_o,
+            smp, ts_o, fm_o, ws_o, xds_o)
+
+
 @dataclass(frozen=True)
 class Run6:
-    """One compiled 6-joint run (:func:`run6`): start, task, plane, gains and timing.
+    """One compiled 6-joint run (:func:`run6`): start, task, plane, gains, timing and, for a
+    digital run, its sample.
 
     Parameters
     ----------
@@ -311,9 +452,17 @@ class Run6:
     substeps : int
         Steps per sample period of a digital run (the torque held over them).
     digital : bool
-        Zero-order hold of the law's torque at each sample (else the law at every stage).
+        The digital loop (needs ``sample``); else continuous time, the law at every stage.
     record_every : int
         Keep every this many steps.
+    sample : SampleController, optional
+        A digital run's sample (:class:`lyapforce.simulation.digital.SampleController`, the
+        Python loop's): its period T, sensor chain (filters, delay), integral variant (threshold,
+        limit) and computation delay are what the kernel runs. Its own state is not touched.
+    ramp_from : (6,) array, optional
+        Start of the set-point ramp in x = (p, L·φ), m (None: x_d held).
+    ramp_speed : float, optional
+        Its speed, m/s (``controller.approach_speed_limit``).
     """
 
     q0: Array
@@ -330,12 +479,18 @@ class Run6:
     substeps: int = 1
     digital: bool = False
     record_every: int = 10
+    sample: Any = None
+    ramp_from: Array | None = None
+    ramp_speed: float | None = None
 
 
 @dataclass(frozen=True)
 class Record6:
     """What a compiled 6-joint run returns: the kept samples (``qd`` the joint speeds, ``w`` the
-    force integral, for V(t)) and the step-by-step counts."""
+    force integral, ``x_d`` the set point, for V(t)) and the step-by-step counts; a digital run
+    also keeps every sample ``t_samples`` with its measured force ``f_measured``, the integral
+    ``force_integral`` the command used and the set point ``x_d_samples`` (as the Python loop's
+    :class:`lyapforce.simulation.arm6.Arm6Result`)."""
 
     t: Array
     q: Array
@@ -347,10 +502,16 @@ class Record6:
     contact_losses: int
     qd: Array | None = None
     w: Array | None = None
+    x_d: Array | None = None
+    t_samples: Array | None = None
+    f_measured: Array | None = None
+    force_integral: Array | None = None
+    x_d_samples: Array | None = None
 
 
 def run6(model: _fs.CompiledModel, run: Run6) -> Record6:
-    """The loop of :func:`lyapforce.simulation.arm6.simulate_arm6`, compiled.
+    """The loop of :func:`lyapforce.simulation.arm6.simulate_arm6`, compiled: continuous time, or
+    the digital loop of ``run.sample``.
 
     Parameters
     ----------
@@ -364,22 +525,45 @@ def run6(model: _fs.CompiledModel, run: Run6) -> Record6:
     """
     g = run.gains
     nrm = np.asarray(run.n, dtype=float)
-    args = (model.arrays, np.asarray(run.q0, dtype=float), np.asarray(run.x_d, dtype=float),
-            np.asarray(run.f_d, dtype=float), nrm, float(nrm @ np.asarray(run.x0, dtype=float)), float(run.k),
-            np.ascontiguousarray(np.asarray(run.R0, dtype=float).T), float(run.L),
-            np.array([g.kp, g.kd, g.kf, g.ki], dtype=float), float(run.h), int(run.steps), int(run.substeps),
-            bool(run.digital), int(run.record_every))
-    try:
-        rec, done, diverged, max_pen, losses, t, q, x, f, qd, w = _loop6(*args)
-    except SystemError as exc:
-        if interrupted(exc):
-            raise KeyboardInterrupt from None
-        raise
+    x_d = np.asarray(run.x_d, dtype=float)
+    common = (model.arrays, np.asarray(run.q0, dtype=float), x_d, np.asarray(run.f_d, dtype=float), nrm,
+              float(nrm @ np.asarray(run.x0, dtype=float)), float(run.k),
+              np.ascontiguousarray(np.asarray(run.R0, dtype=float).T), float(run.L),
+              np.array([g.kp, g.kd, g.kf, g.ki], dtype=float), float(run.h))
+    if not run.digital:
+        rec, done, diverged, max_pen, losses, t, q, x, f, qd, w = _fs._call(
+            _loop6, *common, int(run.steps), int(run.record_every))
+        xd = np.broadcast_to(x_d, (rec, 6))
+        return Record6(t[:rec].copy(), q[:rec].copy(), x[:rec].copy(), f[:rec].copy(), int(done), bool(diverged),
+                       float(max_pen), int(losses), qd[:rec].copy(), w[:rec].copy(), xd)
+    ctl = run.sample
+    if ctl is None:
+        raise ValueError("a digital run needs its sample (a SampleController)")
+    if ctl.noise is not None:
+        raise ValueError("the compiled 6-joint core has no sensor noise (it is not modelled at m = 6)")
+    chain = _fs._chain_of(ctl.d, ctl.digital, ctl.analog)
+    ctrl = (_fs._INTEGRAL_INDEX[ctl.variant], float(ctl.threshold),
+            float("inf") if ctl.limit is None else float(ctl.limit), bool(ctl.late))
+    ramp = _fs._ramp_of(0.0, run.ramp_speed, run.ramp_from, x_d)
+    out = _fs._call(_digital6, *common, float(ctl.T), int(run.steps), int(run.substeps), int(run.record_every),
+                    chain, ctrl, ramp)
+    rec, done, diverged, max_pen, losses, t, q, x, f, qd, w, xd, smp, ts, fm, wsm, xds = out
     return Record6(t[:rec].copy(), q[:rec].copy(), x[:rec].copy(), f[:rec].copy(), int(done), bool(diverged),
-                   float(max_pen), int(losses), qd[:rec].copy(), w[:rec].copy())
+                   float(max_pen), int(losses), qd[:rec].copy(), w[:rec].copy(), xd[:rec].copy(),
+                   ts[:smp].copy(), fm[:smp].copy(), wsm[:smp].copy(), xds[:smp].copy())
 
 
-def is_ready6() -> bool:
-    """True when the 6-joint kernel is compiled in this process or in numba's disk cache
-    (:func:`lyapforce.simulation.fastsim.kernel_ready`)."""
-    return _fs.kernel_ready(_loop6)
+def is_ready6(digital: bool = False) -> bool:
+    """True when the 6-joint kernel of a continuous (or a ``digital``) run is compiled in this
+    process or in numba's disk cache (:func:`lyapforce.simulation.fastsim.kernel_ready`).
+
+    Parameters
+    ----------
+    digital : bool
+        The kernel of the digital loop (T > 0) instead of the continuous-time one.
+
+    Returns
+    -------
+    bool
+    """
+    return _fs.kernel_ready(_digital6 if digital else _loop6)
