@@ -25,6 +25,11 @@ Rows:
   closed loop (law (16) on the joint-space plant with unilateral contact) integrated by
   :func:`scipy.integrate.solve_ivp` (RK45, rtol 1e-6, atol 1e-9) -- as a ratio
   peer wall / our wall, with the difference of the final positions in the note;
+* the whole 6-joint UR5 in contact (``examples/ur5_6dof.toml``), 5 s: continuous RK4 at 1 ms, and
+  the digital loop as the hardware has it (T = 1 ms, a second-order digital force filter, the
+  ``in_contact`` integral, the set-point ramp, a one-sample computation delay), each on the
+  compiled core (target >= 50x real time) against the Python loop of the same run (the project
+  against itself, labelled so; trajectories within 1e-9);
 * campaign throughput (runs of 5 s UR5, unplanned contact): the default local process pool
   of 2 workers (start-up included), target >= 30 runs/s, against the same campaign on a
   Dask LocalCluster of 2 workers measured after the cluster is up (ratio = pool / Dask),
@@ -339,6 +344,7 @@ def rows() -> list[Row]:
     ))
 
     out += _rows_6dof()
+    out += _rows_6dof_digital()
 
     # Continuous time: ours (fixed-step RK4, h = 1 ms) against solve_ivp on the same loop.
     wall_c, res_c = _best(lambda: simulate(
@@ -434,6 +440,60 @@ def _rows_6dof() -> list[Row]:
             target=f"trajectories within {TRAJ_RTOL:g}", met=err <= TRAJ_RTOL, ratio=rtf / rtf_py, self_peer=True,
             note=(f"1 s of the same run (loop {wall_py * 1e3:.0f} ms); ratio = real-time factors compiled / Python; "
                   f"max |python - compiled| / max|python| over q, x, f = {err:.1e}")),
+    ]
+
+
+
+def _rows_6dof_digital() -> list[Row]:
+    """The 6-joint UR5's digital loop as the hardware has it, 5 s at T = 1 ms (substeps 1): a
+    50 Hz second-order digital force filter, the ``in_contact`` integral, the set-point ramp
+    (0.05 m/s, a straight line in x = (p, L·φ)) and a one-sample computation delay, on the
+    compiled core (``fastsim6._digital6``) against the Python loop of :mod:`lyapforce.simulation.arm6`
+    (the project against itself, labelled so), whose kept trajectories and samples must agree to 1e-9."""
+    import tomllib
+    from pathlib import Path
+
+    from lyapforce.plant.bounds import simulation_branch
+    from lyapforce.plant.operational import load_arm6
+    from lyapforce.simulation.arm6 import simulate_arm6
+    from lyapforce.spec import problem_from_dict
+
+    T = 1e-3
+    d = tomllib.loads((Path(__file__).resolve().parents[1] / "examples" / "ur5_6dof.toml").read_text())
+    d["simulation"]["sample_period"] = T
+    d["sensor"] = {"cutoff_hz": 50.0, "filter_order": 2}
+    d["controller"] = {"integral": "in_contact", "approach_speed_limit": 0.05, "computation_delay": 1}
+    problem = problem_from_dict(d)
+    arm = load_arm6(problem.robot, problem.pose_box().coordinates)
+    gains = Gains(5000.0, 500.0, 0.0, 4.0)
+    branch = simulation_branch(problem, arm)  # once: the runs time the loop, not the set-up
+
+    def run(engine: str, duration: float = DURATION):
+        return simulate_arm6(problem, gains, arm=arm, branch=branch, duration=duration, sample_period=T,
+                             engine=engine, record_every=10)
+
+    run("compiled", 0.01)  # compile or load the digital kernel before timing
+    res_c = min((run("compiled") for _ in range(5)), key=lambda r: r.summary.wall_time)
+    wall_c = res_c.summary.wall_time
+    rtf = DURATION / wall_c
+    res_py = run("python", 1.0)
+    short_c = run("compiled", 1.0)
+    keys = ("q", "x", "f", "f_measured", "force_integral", "x_d")
+    err = max(float(np.max(np.abs(getattr(res_py, k) - getattr(short_c, k))))
+              / max(float(np.max(np.abs(getattr(res_py, k)))), 1e-300) for k in keys)
+    rtf_py = 1.0 / res_py.summary.wall_time
+    m = res_c.summary.metrics
+    return [
+        Row("simulate 6-joint UR5 contact 5 s, digital T=1 ms (2nd-order filter, in_contact, ramp, "
+            "computation delay 1), compiled core", rtf, "x real time", target=">= 50x", met=rtf >= 50.0,
+            note=(f"the loop's wall {wall_c * 1e3:.0f} ms (best of 5); |x_end - x_inf| = "
+                  f"{res_c.summary.distance_to_equilibrium:.1e} m; peak force {m.peak_force:.1f} N; "
+                  f"1-min load {os.getloadavg()[0]:.1f}")),
+        Row("  peer: the Python loop of arm6, same digital loop (project vs itself)", rtf_py, "x real time",
+            target=f"trajectories within {TRAJ_RTOL:g}", met=err <= TRAJ_RTOL, ratio=rtf / rtf_py, self_peer=True,
+            note=(f"1 s of the same run (loop {res_py.summary.wall_time * 1e3:.0f} ms); ratio = real-time factors "
+                  f"compiled / Python; max |python - compiled| / max|python| over q, x, f and the samples' "
+                  f"measured force, integral and set point = {err:.1e}")),
     ]
 
 
