@@ -32,7 +32,7 @@ from lyapforce.simulation import arm6 as arm6_module
 from lyapforce.simulation import fastsim6
 from lyapforce.simulation.arm6 import compiled_core_lacks6, equilibrium6, simulate_arm6
 from lyapforce.simulation.digital import SampleController
-from lyapforce.spec import Gains, SensorSpec, problem_from_dict
+from lyapforce.spec import Gains, SensorSpec, load_problem, problem_from_dict
 from lyapforce.status import Engine
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -218,3 +218,21 @@ def test_what_the_compiled_core_still_lacks_is_refused_by_name(arm):
                         k=1e4, R0=arm.R0, L=arm.L, gains=FAST, h=T, steps=1, digital=True, sample=ctl)
     with pytest.raises(ValueError, match="noise"):
         fastsim6.run6(fastsim6.arm6_model(arm), run)
+
+
+@pytest.mark.parametrize("scenario", ["contact", "unplanned"])
+def test_the_deployable_digital_example_runs_compiled_with_a_modest_peak_force(arm, scenario):
+    # examples/ur5_6dof_digital.toml: T = 1 ms, a 100 Hz second-order filter with 2 samples of
+    # latency, the in_contact integral and a 0.01 m/s ramp; with the certified gains of
+    # tests/test_sim_arm6.py it reaches (12)-(13) within its 6 s (unplanned: settled at 5.6 s) with
+    # a peak normal force near 21-22 N, where examples/ur5_6dof.toml's stepped set point peaks at 73 N
+    p = load_problem(ROOT / "examples" / "ur5_6dof_digital.toml")
+    r = simulate_arm6(p, Gains(5000.0, 500.0, 0.0, 4.0), arm=arm, branch=BRANCH, scenario=scenario,
+                      sample_period=p.simulation.sample_period, engine="compiled")
+    s, m = r.summary, r.summary.metrics
+    assert s.engine == "compiled" and s.duration == pytest.approx(6.0)
+    assert m.converged and s.contact_losses == 0
+    assert 10.0 < m.peak_force < 25.0  # N: above f_d, well below the stepped set point's 73 N
+    loop = s.digital_loop
+    assert (loop["cutoff_hz"], loop["filter_order"], loop["delay_samples"]) == (100.0, 2, 2)
+    assert loop["integral"] == "in_contact"
