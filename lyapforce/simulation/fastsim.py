@@ -801,6 +801,63 @@ def _row_times(c: Array, X: Array) -> Array:
     return out
 
 
+@_njit_inline
+def _sense(first: bool, f: Array, noise: Array, chain, Xa: Array, line: Array, head: int, Xd: Array):  # noqa: ANN001, ANN202
+    """Steps 1-3 of one sample (:meth:`lyapforce.simulation.digital.SampleController.sense`):
+    the measured force from the contact force ``f``, with the chain's state updated.
+
+    ``chain`` is :func:`_chain_of`'s tuple; ``Xa`` the analog filter's state (its first row set
+    to ``f`` at the ``first`` sample: at rest), ``line`` the delay line (a ring buffer read and
+    written at ``head``, filled with the first sample), ``Xd`` the digital filter's state;
+    ``noise`` the sample's noise (no entries: none). Returns ``(m, head, Xd)``.
+    """
+    delay, Pf, gf, cf, xrest, Af, _, ca = chain
+    nf, na = Pf.shape[0], Af.shape[0]
+    # 1. sense: the contact force, or the analog filter's output (at rest on the first force)
+    if na > 0:
+        if first:
+            Xa[0] = f
+        fm = _row_times(ca, Xa)
+    else:
+        fm = f
+    if noise.shape[0] > 0:
+        fm = fm + noise
+    # 2. delay line (before the first sample it holds the first sample)
+    if delay > 0:
+        if first:
+            for j in range(delay):
+                line[j] = fm
+        out = line[head].copy()
+        line[head] = fm
+        head = (head + 1) % delay
+        fm = out
+    # 3. digital filter, updated with the current sample and read after the update
+    if nf > 0:
+        if first:  # at rest: the steady state of the first sample
+            for r in range(nf):
+                Xd[r] = xrest[r] * fm
+        Xd = _affine_columns(Pf, gf, Xd, fm, nf)  # Φ_f X + Γ_f mᵀ
+        fm = _row_times(cf, Xd)
+    return fm, head, Xd
+
+
+@_njit_inline
+def _integrate(ctrl, T: float, integral: Array, f_d: Array, fm: Array, nrm: Array) -> Array:  # noqa: ANN001
+    """Step 5 of one sample (:meth:`lyapforce.simulation.digital.SampleController.integrate`):
+    ``σ_{j+1}`` by the generated rectangle rule :data:`_integral`, as ``ctrl``'s variant says
+    (0 always; 1 in_contact: only when ``nᵀm`` exceeds the threshold; 2 clamped: then scaled back
+    to ``‖σ‖ <= limit``). ``nrm`` may be shorter than ``fm`` (``n_p`` of ``n = (n_p, 0)``)."""
+    variant, threshold, limit = ctrl[0], ctrl[1], ctrl[2]
+    if variant == 1 and not _dot(nrm, fm) > threshold:
+        return integral
+    integral = _integral(T, integral, f_d, fm)
+    if variant == 2:  # clamped: anti-windup, ||integral|| <= limit
+        norm = np.sqrt(_dot(integral, integral))
+        if norm > limit:
+            integral = integral * (limit / norm)
+    return integral
+
+
 @_keyed_on_laws
 @_njit
 def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf, T, substeps,  # noqa: ANN001, ANN202
@@ -814,8 +871,8 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
     one-sample computation delay. ``ramp``: see :func:`_setpoint` (speed <= 0: a step at
     ``i_switch``).
     """
-    delay, Pf, gf, cf, xrest, Af, bfa, ca = chain
-    variant, threshold, limit, late = ctrl
+    delay, Pf, _, _, _, Af, bfa, _ = chain
+    late = ctrl[3]
     ramped = ramp[1] > 0.0
     nf, na = Pf.shape[0], Af.shape[0]
     nv = q0.shape[0]
@@ -833,6 +890,7 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
     tau_held = np.zeros(nv)
     h = T / substeps
     has_noise = noise.shape[0] > 0
+    no_noise = np.zeros(0)
     count, diverged = 0, False
     x_div, xdot_div = np.zeros(3), np.zeros(3)
     ws, wk = _workspace(nv), _workspace(nv)  # the sample's and the stages' work arrays
@@ -849,31 +907,8 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
         if not _inside(x, xdot, x_inf, r2, v2max):
             diverged, x_div, xdot_div = True, x.copy(), xdot
             break
-        # 1. sense: the contact force, or the analog filter's output (at rest on the first force)
-        if na > 0:
-            if i == 0:
-                Xa[0] = f
-            fm = _row_times(ca, Xa)
-        else:
-            fm = f
-        if has_noise:
-            fm = fm + noise[i]
-        # 2. delay line (before the first sample it holds the first sample)
-        if delay > 0:
-            if i == 0:
-                for j in range(delay):
-                    line[j] = fm
-            out = line[head].copy()
-            line[head] = fm
-            head = (head + 1) % delay
-            fm = out
-        # 3. digital filter, updated with the current sample and read after the update
-        if nf > 0:
-            if i == 0:  # at rest: the steady state of the first sample
-                for r in range(nf):
-                    Xd[r] = xrest[r] * fm
-            Xd = _affine_columns(Pf, gf, Xd, fm, nf)  # Φ_f X + Γ_f mᵀ
-            fm = _row_times(cf, Xd)
+        # 1-3. sense, delay line, digital filter
+        fm, head, Xd = _sense(i == 0, f, noise[i] if has_noise else no_noise, chain, Xa, line, head, Xd)
         # 4. command from the integral before its update
         tau = _law(law, gains, f_d, md, x, J, xdot, fm, integral, x_d, jdqd, M, b, g)
         t_o[i] = t
@@ -883,16 +918,7 @@ def _digital(mdl, q0, qd0, integral0, xd0, xd1, i_switch, nrm, c0, k, f_d, x_inf
         if i == steps:
             break
         # 5. integral update (rectangle rule, held with the sample), as the variant says
-        if variant == 0:
-            integral = _integral(T, integral, f_d, fm)
-        elif variant == 1:
-            if _dot(nrm, fm) > threshold:
-                integral = _integral(T, integral, f_d, fm)
-        else:  # clamped: anti-windup, ||integral|| <= limit
-            integral = _integral(T, integral, f_d, fm)
-            norm = np.sqrt(_dot(integral, integral))
-            if norm > limit:
-                integral = integral * (limit / norm)
+        integral = _integrate(ctrl, T, integral, f_d, fm, nrm)
         # 6. computation delay: hold the previous sample's command (the first's on the first)
         if late:
             if i == 0:

@@ -22,9 +22,9 @@ as its variant says (``always``, ``in_contact``, ``clamped``), the computation d
 torque held over ``substeps`` RK4 steps. The kernel, :func:`_digital6`, takes that loop's pieces
 from the 3-joint core :mod:`lyapforce.simulation.fastsim` rather than retyping them: the chain
 and ramp tuples (``_chain_of``, ``_ramp_of``, built from the run's ``SampleController``), the set
-point (``_setpoint``), the filter updates (``_affine_columns``, ``_row_times``), the held plant
-steps (``_rk4_hold``; ``_analog_hold`` with the analog filter), and the integral update, the
-derivation's generated rectangle rule (``_integral``). Sensor noise is not modelled at m = 6 (in
+point (``_setpoint``), the sample's sensor chain and integral variant (``_sense``,
+``_integrate``, around the derivation's generated rectangle rule ``_integral``) and the held
+plant steps (``_rk4_hold``; ``_analog_hold`` with the analog filter). Sensor noise is not modelled at m = 6 (in
 either loop). The compiled runs keep what the Python loop keeps, every sample included
 (``tests/test_fastsim6_digital.py`` compares them feature by feature).
 
@@ -56,7 +56,6 @@ Array = np.ndarray
 
 _njit, _njit_inline, _njit_law = _fs._njit, _fs._njit_inline, _fs._njit_law
 _component = _njit_law(_fs._CONTROL_LAWS.component)  # u_i of (16), on arrays
-_integral = _fs._integral  # the digital loop's w + T (f_d - f), generated
 
 #: Largest joint speed before a run is called diverged, rad/s (as the Python loop).
 QD_MAX = 1.0e3
@@ -315,8 +314,8 @@ def _digital6(mdl, q0, x_d1, f_d, nrm, c0, k, R0T, L, gains, h, T, n_steps, subs
     is measured (contact, losses, record) at the start of the next, whose first RK4 stage and,
     at a sample, whose command use the same kinematics.
     """
-    delay, Pf, gf, cf, xrest, Af, bfa, ca = chain
-    variant, threshold, limit, late = ctrl
+    delay, Pf, _, _, _, Af, bfa, _ = chain
+    late = ctrl[3]
     ramped = ramp[1] > 0.0
     nf, na = Pf.shape[0], Af.shape[0]
     n = q0.shape[0]
@@ -335,7 +334,7 @@ def _digital6(mdl, q0, x_d1, f_d, nrm, c0, k, R0T, L, gains, h, T, n_steps, subs
     Xd = np.zeros((nf, 3))
     Xa = np.zeros((na, 3))
     tau, tau_late = np.zeros(n), np.zeros(n)
-    fm = np.zeros(6)
+    no_noise = np.zeros(0)  # not modelled at m = 6
     rec, smp = 0, 0
     max_pen, losses, in_contact, diverged, done = 0.0, 0, False, False, 0
     for i in range(n_steps + 1):
@@ -362,29 +361,8 @@ def _digital6(mdl, q0, x_d1, f_d, nrm, c0, k, R0T, L, gains, h, T, n_steps, subs
             j = i // substeps
             if ramped:
                 x_d = _fs._setpoint(j * t_smp, x_d1, x_d1, ramp)
-            # 1. sense: the contact force, or the analog filter's output (at rest on the first force)
-            if na > 0:
-                if j == 0:
-                    Xa[0] = fp
-                m3 = _fs._row_times(ca, Xa)
-            else:
-                m3 = fp
-            # 2. delay line (before the first sample it holds the first sample)
-            if delay > 0:
-                if j == 0:
-                    for r in range(delay):
-                        line[r] = m3
-                out = line[head].copy()
-                line[head] = m3
-                head = (head + 1) % delay
-                m3 = out
-            # 3. digital filter, updated with the current sample and read after the update
-            if nf > 0:
-                if j == 0:  # at rest: the steady state of the first sample
-                    for r in range(nf):
-                        Xd[r] = xrest[r] * m3
-                Xd = _fs._affine_columns(Pf, gf, Xd, m3, nf)  # Φ_f X + Γ_f mᵀ
-                m3 = _fs._row_times(cf, Xd)
+            # 1-3. sense, delay line, digital filter (on f_p)
+            m3, head, Xd = _fs._sense(j == 0, fp, no_noise, chain, Xa, line, head, Xd)
             fm = np.zeros(6)
             fm[0], fm[1], fm[2] = m3[0], m3[1], m3[2]
             # 4. command from the integral before its update: τ = J_xᵀ (u − g) + g_Q, u_i of (16)
@@ -392,16 +370,7 @@ def _digital6(mdl, q0, x_d1, f_d, nrm, c0, k, R0T, L, gains, h, T, n_steps, subs
             ts_o[smp], fm_o[smp], ws_o[smp], xds_o[smp] = j * t_smp, fm, w, x_d
             smp += 1
             # 5. integral update (rectangle rule, held with the sample), as the variant says
-            if variant == 0:
-                w = _integral(T, w, f_d, fm)
-            elif variant == 1:
-                if nrm[0] * fm[0] + nrm[1] * fm[1] + nrm[2] * fm[2] > threshold:
-                    w = _integral(T, w, f_d, fm)
-            else:  # clamped: anti-windup, ||w|| <= limit
-                w = _integral(T, w, f_d, fm)
-                norm = math.sqrt(_fs._dot(w, w))
-                if norm > limit:
-                    w = w * (limit / norm)
+            w = _fs._integrate(ctrl, T, w, f_d, fm, nrm)  # nᵀm = n_pᵀm_p
             # 6. computation delay: hold the previous sample's command (the first's on the first)
             if late:
                 if j == 0:
