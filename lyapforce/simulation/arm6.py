@@ -444,11 +444,14 @@ def simulate_arm6(
         from lyapforce.simulation import fastsim6
 
         setup = task.setup
-        t0 = time.perf_counter()
-        r6 = fastsim6.run6(fastsim6.arm6_model(arm), fastsim6.Run6(
+        model = fastsim6.arm6_model(arm)
+        run = fastsim6.Run6(
             q0=task.q0, x_d=task.x_d, f_d=task.f_d, n=task.n_p, x0=task.x0p, k=task.k, R0=arm.R0, L=L,
             gains=gains, sample=ctl, ramp_from=None if setup is None else setup.ramp_from,
-            ramp_speed=None if setup is None else setup.ramp_speed, **timing))
+            ramp_speed=None if setup is None else setup.ramp_speed, **timing)
+        fastsim6.ensure_loaded6(model, run)  # the kernel's load from numba's cache is not the run's time
+        t0 = time.perf_counter()
+        r6 = fastsim6.run6(model, run)
         wall = time.perf_counter() - t0
         samples = None
         if digital:

@@ -35,14 +35,15 @@ first use and cached on disk apart (:func:`is_ready6`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from lyapforce.simulation import fastsim as _fs
 
-__all__ = ["Run6", "Record6", "arm6_model", "unsupported_reason6", "pose6", "run6", "is_ready6",
+__all__ = ["Run6", "Record6", "arm6_model", "unsupported_reason6", "pose6", "run6", "is_ready6", "ensure_loaded6",
            "COMPILE_WORTH_STEPS6"]
 
 #: Integration steps of 6-joint runs that repay compiling this core (``engine="auto"``): the
@@ -536,3 +537,28 @@ def is_ready6(digital: bool = False) -> bool:
     bool
     """
     return _fs.kernel_ready(_digital6 if digital else _loop6)
+
+
+def ensure_loaded6(model: _fs.CompiledModel, run: Run6) -> float:
+    """Load the kernel of ``run`` (continuous or digital) into this process once, on one step of
+    it (from numba's disk cache, or compiling it), so that the run's timing is the loop's (as
+    :func:`lyapforce.simulation.fastsim.ensure_loaded` does for the 3-joint core).
+
+    Parameters
+    ----------
+    model : CompiledModel
+        :func:`arm6_model`.
+    run : Run6
+        The run to come (one step of it is made).
+
+    Returns
+    -------
+    float
+        Seconds spent (0 once the kernel is loaded).
+    """
+    kernel = _digital6 if run.digital else _loop6
+    if not _fs.HAVE_NUMBA or kernel.signatures:
+        return 0.0
+    t0 = time.perf_counter()
+    run6(model, replace(run, steps=1, record_every=1))
+    return time.perf_counter() - t0
