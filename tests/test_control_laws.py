@@ -170,21 +170,37 @@ def test_compiled_law_is_the_generated_function(rng, law: int) -> None:
         np.testing.assert_allclose(tau, ref, rtol=COMPILED_RTOL, atol=COMPILED_RTOL * np.abs(ref).max())
 
 
-def test_compiled_kernels_are_cached_per_law_source(monkeypatch) -> None:
-    """numba does not see a change of the generated module: every kernel that runs a law keys
-    its disk cache on the laws' source hash, so new laws never load the old machine code."""
+def test_compiled_kernels_are_cached_per_law_and_kernel_source(monkeypatch) -> None:
+    """numba sees only a kernel's own file: every kernel keys its disk cache on the laws' source
+    hash and on the source of the modules whose helpers the kernels inline (fastsim, fastsim6,
+    fastapproach), so new laws or an edited helper never load the old machine code."""
+    from pathlib import Path
+
+    from lyapforce.simulation import fastapproach as _fastapproach
+    from lyapforce.simulation import fastsim6 as _fastsim6
+
     laws = results.control_laws()
     _fastsim.warm_up()
+    assert _fastsim._KERNEL_KEY == _fastsim._kernel_key()
     for kernel in (_fastsim._law, _fastsim._cont_deriv, _fastsim._digital, _fastsim._continuous):
         if not kernel.signatures:  # _law and _cont_deriv compile inside the loops
             continue
         sig, codegen = kernel.signatures[0], kernel.targetctx.codegen()
         key = kernel._cache._index_key(sig, codegen)
-        assert key[-1] == laws.source_hash
-        monkeypatch.setattr(_fastsim, "_CONTROL_LAWS", dataclasses.replace(laws, source_hash="0" * 64))
+        assert key[-1] == _fastsim._KERNEL_KEY
+        monkeypatch.setattr(_fastsim, "_KERNEL_KEY", "0" * 64)
         assert kernel._cache._index_key(sig, codegen) != key
         monkeypatch.undo()
-    for kernel in (_fastsim._law, _fastsim._cont_deriv, _fastsim._digital, _fastsim._continuous):
+    monkeypatch.setattr(_fastsim, "_CONTROL_LAWS", dataclasses.replace(laws, source_hash="0" * 64))
+    assert _fastsim._kernel_key() != _fastsim._KERNEL_KEY  # other laws: another key
+    monkeypatch.undo()
+    real = Path.read_bytes
+    for name in ("fastsim.py", "fastsim6.py", "fastapproach.py"):  # an edit of any of them: another key
+        monkeypatch.setattr(Path, "read_bytes", lambda self, name=name: real(self) + (b"#" if self.name == name else b""))
+        assert _fastsim._kernel_key() != _fastsim._KERNEL_KEY, name
+        monkeypatch.undo()
+    for kernel in (_fastsim._law, _fastsim._cont_deriv, _fastsim._digital, _fastsim._continuous,
+                   _fastsim6._digital6, _fastsim6._loop6, _fastapproach._advance):
         assert isinstance(kernel._cache, _fastsim._LawKeyedCache), kernel.py_func.__name__
 
 

@@ -7,8 +7,11 @@ some thirty array operations on a batch of a few dozen runs, and the envelope an
 run tens of thousands of samples. :func:`advance` runs the same samples in one numba loop, run
 by run, with the same operations in the same order as the numpy step
 (:func:`lyapforce.simulation.approach._approach_step`, which stays the reference the tests
-compare against): the law and the integral update are the derivation's generated component
-forms (``control_laws()``), compiled, as in :mod:`lyapforce.simulation.fastsim`.
+compare against): the law is the derivation's generated component form (``control_laws()``),
+compiled, and the integral update is the compiled kernels' own step
+(:func:`lyapforce.simulation.fastsim._integrate`: the generated rule, gated or clamped as the
+variant says; its clamp scales back to the limit where the numpy step clips, the same value
+to rounding).
 
 The one thing the loop leaves to Python is the impact of a run: the sample in which a free
 run reaches the surface (its exact instant within the sample, and the contact plant over the
@@ -27,20 +30,18 @@ from typing import Any
 import numpy as np
 
 from lyapforce.simulation import fastsim as _fs
+from lyapforce.spec import INTEGRAL_CODES
 
-__all__ = ["advance", "is_available", "ensure_loaded", "VARIANT_CODES"]
+__all__ = ["advance", "is_available", "ensure_loaded"]
 
 _njit, _njit_law = _fs._njit, _fs._njit_law
 _component = _njit_law(_fs._CONTROL_LAWS.component)  # u_i of (16), one component
-_integral = _fs._integral  # w + T (f_d - f), generated
-
-#: The integral variants' codes in the kernel.
-VARIANT_CODES = {"always": 0, "in_contact": 1, "clamped": 2}
+_integrate = _fs._integrate  # step 5 of a sample: the generated rule, as the variant says
 
 
 @_fs._keyed_on_laws
 @_njit
-def _advance(j0, steps, T, f_dn, setpoint_depth, start_offset, kp, kd, kf, ki, variant, limit, thr, late,
+def _advance(j0, steps, T, f_dn, setpoint_depth, start_offset, kp, kd, kf, ki, ctrl, late,
              diverged_at, analog_c, As, bs, cs_row, ds, Pc, Gc, Pf, Gf, k_arr, v_arr,
              X, integ, S, w_prev, have_prev, contact, done, peak, lost, t_end, w_out, X_free, hits):  # noqa: ANN001, ANN202
     nb, nx = X.shape
@@ -49,6 +50,10 @@ def _advance(j0, steps, T, f_dn, setpoint_depth, start_offset, kp, kd, kf, ki, v
     Snew = np.empty(ns)
     Xc = np.empty(nx)
     Xf = np.empty(nx)
+    along = np.ones(1)  # the normal channel: n = 1, one component
+    fd1 = np.full(1, f_dn)
+    s1 = np.empty(1)
+    m1 = np.empty(1)
     for j in range(j0, steps):
         t = j * T
         any_active = False
@@ -79,15 +84,10 @@ def _advance(j0, steps, T, f_dn, setpoint_depth, start_offset, kp, kd, kf, ki, v
             m = m + ds * r
             # 4. command from the integral before its update
             w = _component(kp, kd, kf, ki, y, v, yr, f_dn, m, integ[i], 0.0)
-            # 5. integral update as the variant says
-            stepped = _integral(T, integ[i], f_dn, m)
-            if variant == 0:
-                integ[i] = stepped
-            elif variant == 1:
-                if m > thr:
-                    integ[i] = stepped
-            else:
-                integ[i] = min(max(stepped, -limit), limit)
+            # 5. integral update as the variant says (the 3- and 6-joint kernels' step)
+            s1[0] = integ[i]
+            m1[0] = m
+            integ[i] = _integrate(ctrl, T, s1, fd1, m1, along)[0]
             for a in range(ns):
                 acc = 0.0
                 for b in range(ns):
@@ -162,7 +162,7 @@ def ensure_loaded() -> None:
     X[0, 0] = -1.0
     P = np.zeros((1, 2, 2))
     P[0] = np.eye(2)
-    _advance(0, 1, 1e-3, 1.0, 0.0, 1.0, 1.0, 1.0, 0.0, 1.0, 0, np.inf, 0.0, False, 1.0, np.zeros(0),
+    _advance(0, 1, 1e-3, 1.0, 0.0, 1.0, 1.0, 1.0, 0.0, 1.0, (0, 0.0, np.inf, False), False, 1.0, np.zeros(0),
              z11, z1, z1, 0.0, P, np.zeros((1, 2)), P.copy(), np.zeros((1, 2)), z1 + 1.0, z1 + 1.0,
              X, z1.copy(), z11.copy(), z1.copy(), False, np.zeros(1, dtype=np.bool_), np.zeros(1, dtype=np.bool_),
              z1.copy(), np.zeros(1, dtype=np.bool_), z1 + 1.0, z1.copy(), np.zeros((1, 2)), np.zeros(1, dtype=np.int64))
@@ -205,11 +205,12 @@ def advance(j0: int, steps: int, loop: Any, st: Any, task: Any, k_arr: np.ndarra
     """
     g = loop.gains
     analog_c = np.zeros(0) if loop.analog is None else np.ascontiguousarray(loop.analog[2][0], dtype=float)
-    code = VARIANT_CODES[str(getattr(loop.variant, "value", loop.variant))]
+    code = INTEGRAL_CODES[str(getattr(loop.variant, "value", loop.variant))]
     limit = float("inf") if loop.limit is None else float(loop.limit)
+    ctrl = (code, float(loop.thr), limit, bool(loop.late))  # the kernels' (variant, threshold, limit, late)
     j, n = _advance(int(j0), int(steps), float(task.T), float(task.f_dn), float(task.setpoint_depth),
-                    float(task.start_offset), float(g.kp), float(g.kd), float(g.kf), float(g.ki), code, limit,
-                    float(loop.thr), bool(loop.late), float(diverged_at), analog_c,
+                    float(task.start_offset), float(g.kp), float(g.kd), float(g.kf), float(g.ki), ctrl,
+                    bool(loop.late), float(diverged_at), analog_c,
                     np.ascontiguousarray(loop.As, dtype=float), np.ascontiguousarray(loop.bs, dtype=float),
                     np.ascontiguousarray(loop.cs_row, dtype=float), float(loop.ds),
                     loop.Pc, loop.Gc, loop.Pf, loop.Gf, k_arr, v_arr,

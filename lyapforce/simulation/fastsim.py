@@ -73,6 +73,24 @@ __all__ = [
 #: The laws (16) and (9)+(11), generated from the derivation (plain Python functions).
 _CONTROL_LAWS = control_laws()
 
+
+def _kernel_key() -> str:
+    """SHA-256 of the generated laws' source hash and the source of every module whose
+    compiled kernels inline this module's helpers (this one, ``fastsim6``, ``fastapproach``)."""
+    import hashlib
+    from pathlib import Path
+
+    h = hashlib.sha256(_CONTROL_LAWS.source_hash.encode())
+    here = Path(__file__).resolve().parent
+    for name in ("fastsim.py", "fastsim6.py", "fastapproach.py"):
+        path = here / name
+        h.update(name.encode() + (path.read_bytes() if path.is_file() else b""))
+    return h.hexdigest()
+
+
+#: The last element of every compiled kernel's cache key (:class:`_LawKeyedCache`).
+_KERNEL_KEY = _kernel_key()
+
 try:  # numba is a core dependency; this only keeps the module importable without it.
     import numba
     from numba.core.caching import FunctionCache
@@ -86,14 +104,16 @@ try:  # numba is a core dependency; this only keeps the module importable withou
     HAVE_NUMBA = True
 
     class _LawKeyedCache(FunctionCache):
-        """numba's function cache with the generated laws' source hash in every key.
+        """numba's function cache with :data:`_KERNEL_KEY` in every key.
 
         numba keys a cached function on its own file only; a kernel that inlines a law from
-        the generated module would otherwise load the machine code of an older law.
+        the generated module, or a helper of this module (the 6-joint and approach kernels
+        inline ``_chain``, ``_sense``, ``_integrate`` …), would otherwise load the machine code
+        of an older law or helper.
         """
 
         def _index_key(self, sig, codegen):  # noqa: ANN001, ANN202 - numba's signature
-            return (*super()._index_key(sig, codegen), _CONTROL_LAWS.source_hash)
+            return (*super()._index_key(sig, codegen), _KERNEL_KEY)
 
 except ImportError:  # pragma: no cover - numba is a core dependency
     HAVE_NUMBA = False
@@ -1255,8 +1275,8 @@ def kernel_ready(kernel: Any) -> bool:
         index = kernel._cache._cache_file._load_index()
     except (AttributeError, OSError, ValueError):  # pragma: no cover - another numba layout
         return False
-    # ... holding code for this source and these laws (the last element of every key)
-    return any(key[-1] == _CONTROL_LAWS.source_hash for key in index)
+    # ... holding code for these sources and laws (the last element of every key)
+    return any(key[-1] == _KERNEL_KEY for key in index)
 
 
 def prepare(samples: int) -> bool:
