@@ -236,3 +236,14 @@ def test_the_deployable_digital_example_runs_compiled_with_a_modest_peak_force(a
     loop = s.digital_loop
     assert (loop["cutoff_hz"], loop["filter_order"], loop["delay_samples"]) == (100.0, 2, 2)
     assert loop["integral"] == "in_contact"
+
+
+def test_the_sample_period_defaults_to_the_problems(arm):
+    # as duration does: a digital problem run without sample_period= runs its digital loop
+    p = load_problem(ROOT / "examples" / "ur5_6dof_digital.toml")
+    r = simulate_arm6(p, Gains(5000.0, 500.0, 0.0, 4.0), arm=arm, branch=BRANCH, duration=0.02)
+    assert r.summary.sample_period == p.simulation.sample_period == 0.001
+    assert r.summary.digital_loop is not None and r.summary.digital_loop["delay_samples"] == 2
+    c = simulate_arm6(p, Gains(5000.0, 500.0, 0.0, 4.0), arm=arm, branch=BRANCH, duration=0.02, sample_period=0.0,
+                      sensor=SensorSpec(), controller_spec=p.controller.__class__())
+    assert c.summary.sample_period == 0.0 and c.summary.digital_loop is None

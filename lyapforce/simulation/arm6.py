@@ -50,6 +50,7 @@ refused, naming it). This Python loop is its reference.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -282,8 +283,9 @@ class Arm6RunOptions:
         s (default ``problem.simulation.duration``).
     step : float
         RK4 step of a continuous run, s.
-    sample_period : float
-        T, s; 0 for continuous time, else the law's torque is held over each period.
+    sample_period : float, optional
+        T, s (default ``problem.simulation.sample_period``); 0 for continuous time, else the
+        law's torque is held over each period.
     substeps : int
         RK4 steps per period when T > 0.
     stiffness : float, optional
@@ -328,7 +330,7 @@ class Arm6RunOptions:
 
     duration: float | None = None
     step: float = DEFAULT_STEP
-    sample_period: float = 0.0
+    sample_period: float | None = None
     substeps: int = 1
     stiffness: float | None = None
     tangential_offset: float = DEFAULT_TANGENTIAL_OFFSET
@@ -392,6 +394,8 @@ def simulate_arm6(
         The start pose cannot be reached on the branch.
     """
     _opts = merged_options(Arm6RunOptions, options, settings, owner='simulate_arm6')
+    if _opts.sample_period is None:  # the problem's T, as duration defaults to the problem's
+        _opts = dataclasses.replace(_opts, sample_period=float(problem.simulation.sample_period))
     sensor = problem.sensor if _opts.sensor is None else _opts.sensor
     cspec = problem.controller if _opts.controller_spec is None else _opts.controller_spec
     _validated6(problem, _opts)
