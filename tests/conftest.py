@@ -9,11 +9,21 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 # The disk cache of bounds (lyapforce.runtime.cache) would make a test's outcome depend on what an
 # earlier run left in the user's cache folder: off for the suite (subprocesses inherit it);
-# tests/test_cache.py turns it on in a temporary folder.
+# the tests of the cache turn it on in a temporary folder (the fixture `disk_cache`).
 os.environ["LYAPFORCE_CACHE"] = "off"
 
 import numpy as np  # noqa: E402
 import pytest
+
+
+@pytest.fixture
+def disk_cache(tmp_path, monkeypatch):  # noqa: ANN001, ANN201 - pytest fixtures
+    """The disk cache (lyapforce.runtime.cache) on, in a fresh temporary folder (returned)."""
+    from lyapforce.runtime import cache as _cache
+
+    monkeypatch.setenv(_cache.ENV_SWITCH, "on")
+    monkeypatch.setenv(_cache.ENV_DIR, str(tmp_path / "cache"))
+    return tmp_path / "cache"
 
 
 @pytest.fixture

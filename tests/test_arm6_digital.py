@@ -54,11 +54,18 @@ def test_filtered_delayed_late_loop_reaches_the_6d_equilibrium(sensor):
     p = _problem(sensor=sensor, controller={"computation_delay": 1, "integral": "always"})
     # the Python loop, the reference (the compiled core's run of it: tests/test_fastsim6_digital.py)
     r = simulate_arm6(p, FAST, branch=BRANCH, duration=2.0, sample_period=T, engine="python")
+    assert r.summary.engine == "python"
+    assert_at_6d_equilibrium(r, p, sensor)
+
+
+def assert_at_6d_equilibrium(r, p, sensor) -> None:  # noqa: ANN001 - Arm6Result, Problem, dict
+    """A 2 s run with a one-sample computation delay ends at the 6-D equilibrium (12)-(13).
+
+    Tolerances: 1e-7 m in x = (p, L·φ), 1e-7 rad, 1e-4 N (the runs reach ~1e-9 m, 1e-8 rad, 1e-6 N).
+    """
     s = r.summary
-    assert s.engine == "python"
     assert not s.diverged and s.contact_losses == 0
     x_inf, f_inf = equilibrium6(p, p.environment.stiffness)
-    # tolerances: 1e-7 m in x = (p, L·φ), 1e-7 rad, 1e-4 N (the runs reach ~1e-9 m, 1e-8 rad, 1e-6 N)
     np.testing.assert_allclose(r.x[-1], x_inf, rtol=0, atol=1e-7)
     np.testing.assert_allclose(np.asarray(s.phi_final), np.asarray(s.phi_d), rtol=0, atol=1e-7)
     np.testing.assert_allclose(r.f[-1], f_inf, rtol=0, atol=1e-4)

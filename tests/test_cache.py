@@ -19,10 +19,8 @@ BOX = replace(default_problem().workspace, lower=(0.38, -0.02, 0.12), upper=(0.4
 
 
 @pytest.fixture
-def cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
-    monkeypatch.setenv(_cache.ENV_SWITCH, "on")
-    monkeypatch.setenv(_cache.ENV_DIR, str(tmp_path / "cache"))
-    return tmp_path / "cache"
+def cache(disk_cache: Path) -> Path:
+    return disk_cache
 
 
 def _entries(cache: Path) -> list[Path]:

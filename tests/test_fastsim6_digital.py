@@ -25,12 +25,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_arm6_digital import assert_at_6d_equilibrium
 
 from lyapforce.errors import SpecError
 from lyapforce.plant.operational import load_arm6
 from lyapforce.simulation import arm6 as arm6_module
 from lyapforce.simulation import fastsim6
-from lyapforce.simulation.arm6 import compiled_core_lacks6, equilibrium6, simulate_arm6
+from lyapforce.simulation.arm6 import compiled_core_lacks6, simulate_arm6
 from lyapforce.simulation.digital import SampleController
 from lyapforce.spec import Gains, SensorSpec, load_problem, problem_from_dict
 from lyapforce.status import Engine
@@ -165,15 +166,8 @@ def test_compiled_filtered_delayed_late_loop_reaches_the_6d_equilibrium(arm, sen
     # tests/test_arm6_digital.py: 1e-7 m in x = (p, L·φ), 1e-7 rad, 1e-4 N
     p = _problem(sensor=sensor, controller={"computation_delay": 1, "integral": "in_contact"})
     r = simulate_arm6(p, FAST, arm=arm, branch=BRANCH, duration=2.0, sample_period=T, engine="compiled")
-    s = r.summary
-    assert s.engine == "compiled" and not s.diverged and s.contact_losses == 0
-    x_inf, f_inf = equilibrium6(p, p.environment.stiffness)
-    np.testing.assert_allclose(r.x[-1], x_inf, rtol=0, atol=1e-7)
-    np.testing.assert_allclose(np.asarray(s.phi_final), np.asarray(s.phi_d), rtol=0, atol=1e-7)
-    np.testing.assert_allclose(r.f[-1], f_inf, rtol=0, atol=1e-4)
-    np.testing.assert_allclose(r.f_measured[-1], f_inf, rtol=0, atol=1e-4)
-    assert np.linalg.norm(r.x[0] - x_inf) > 1e-3  # it started away from it
-    assert s.digital_loop["computation_delay"] == 1 and s.digital_loop["delay_samples"] == sensor["delay_samples"]
+    assert r.summary.engine == "compiled"
+    assert_at_6d_equilibrium(r, p, sensor)
 
 
 def test_auto_picks_the_compiled_digital_loop_once_its_kernel_is_ready(arm, monkeypatch):

@@ -18,10 +18,8 @@ from lyapforce.status import GainSource, SamplePeriodStatus
 
 
 @pytest.fixture
-def cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
-    monkeypatch.setenv(_cache.ENV_SWITCH, "on")
-    monkeypatch.setenv(_cache.ENV_DIR, str(tmp_path / "cache"))
-    return tmp_path / "cache"
+def cache(disk_cache: Path) -> Path:
+    return disk_cache
 
 
 def _entries(cache: Path) -> list[Path]:

@@ -530,17 +530,28 @@ def compute_bounds(
     if not math.isfinite(sf) or sf < 1.0:
         raise SpecError("safety_factor", f"must be a finite number >= 1 (1 means none), got {safety_factor!r}.")
     key = _cache_key(robot, workspace, samples, seed, refine, sf)
-    if key is not None:
-        hit = _cache.load("bounds", key)
-        if hit is not None:
-            with contextlib.suppress(ValueError, TypeError, OverflowError, RecursionError):
-                cached = _cache.from_dict(BoundsResult, hit)
-                if _plausible(cached):  # else damaged: computed again (and the entry rewritten)
-                    return cached
+    cached = _read_cached("bounds", key)
+    if cached is not None:
+        return cached
     result = _compute_bounds(robot, workspace, samples, seed, refine, sf, show_progress)
     if key is not None:
         _cache.store("bounds", key, to_dict(result))
     return result
+
+
+def _read_cached(kind: str, key: str | None) -> BoundsResult | None:
+    """The search result kept under ``key`` when it rebuilds and passes :func:`_plausible`; else
+    None (a miss: computed again, and the entry rewritten)."""
+    if key is None:
+        return None
+    hit = _cache.load(kind, key)
+    if hit is None:
+        return None
+    with contextlib.suppress(ValueError, TypeError, OverflowError, RecursionError):
+        cached = _cache.from_dict(BoundsResult, hit)
+        if _plausible(cached):
+            return cached
+    return None
 
 
 def _plausible(result: BoundsResult) -> bool:
@@ -905,13 +916,9 @@ def compute_pose_bounds(
             f"{', '.join(arm.branch_names)} (or {WORST_BRANCH!r} for every branch that reaches the box)."
         )
     key = _pose_cache_key(arm, box, samples, seed, refine, sf)
-    if key is not None:
-        hit = _cache.load("pose-bounds", key)
-        if hit is not None:
-            with contextlib.suppress(ValueError, TypeError, OverflowError, RecursionError):
-                cached = _cache.from_dict(BoundsResult, hit)
-                if cached.coordinates is None and _plausible(cached):  # else damaged: computed again
-                    return dataclasses.replace(cached, coordinates=coordinates_document(arm, box))
+    cached = _read_cached("pose-bounds", key)
+    if cached is not None and cached.coordinates is None:  # stored without it (below)
+        return dataclasses.replace(cached, coordinates=coordinates_document(arm, box))
     result = _compute_pose_bounds(arm, box, samples, seed, refine, sf, show_progress)
     if key is not None:  # the coordinates document is rebuilt from the arm and box on a hit
         _cache.store("pose-bounds", key, to_dict(dataclasses.replace(result, coordinates=None)))

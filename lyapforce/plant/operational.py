@@ -282,18 +282,9 @@ class Arm6:
         Pinocchio model, the tool frame, the name and description, the coordinates (R₀, L),
         the reference configuration and the IK seeds (the disk cache's key,
         :mod:`lyapforce.runtime.cache`)."""
-        import hashlib
-
-        h = hashlib.sha256(self.model.saveToString().encode("utf-8"))
-        h.update(f"\0{self.name}\0{self.frame}\0{self.description}\0".encode())
-        h.update(np.asarray(self.coordinates.reference_orientation, dtype=float).tobytes())
-        h.update(np.asarray([self.L], dtype=float).tobytes())
-        h.update(np.asarray(self.reference_q, dtype=float).tobytes())
-        for branch in sorted(self._seeds):
-            h.update(branch.encode())
-            for seed in self._seeds[branch]:
-                h.update(np.asarray(seed, dtype=float).tobytes())
-        return h.hexdigest()
+        coords = np.asarray([*self.coordinates.reference_orientation, self.L], dtype=float).tobytes()
+        return _robots.model_fingerprint(self.model, self.name, self.frame, self.description, self.reference_q,
+                                         self._seeds, extra=coords)
 
     def with_coordinates(self, coordinates: OperationalCoordinates) -> Arm6:
         """The same arm in other coordinates (R₀, L)."""

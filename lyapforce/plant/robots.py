@@ -114,6 +114,7 @@ from lyapforce.spec import (
 
 __all__ = [
     "crba_stack",
+    "model_fingerprint",
     "damped_newton",
     "OperationalState",
     "Robot",
@@ -1001,6 +1002,40 @@ def _pin():  # noqa: ANN202 - module
     return pin
 
 
+def model_fingerprint(model, name: str, frame: str, description: str, reference_q: np.ndarray,  # noqa: ANN001
+                      seeds: dict[str, list[np.ndarray]], extra: bytes = b"") -> str:
+    """SHA-256 of what an arm model's B(x), IK and joint limits depend on (the disk cache's key).
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        Serialised whole (joints, placements, inertias, limits, frames).
+    name, frame, description : str
+        The model's name, operational frame and one-line description.
+    reference_q : ndarray
+        The reference configuration.
+    seeds : dict of str to list of ndarray
+        The IK starts per branch.
+    extra : bytes
+        Anything else the arm's coordinates depend on (a 6-joint arm's R₀ and L).
+
+    Returns
+    -------
+    str
+    """
+    import hashlib
+
+    h = hashlib.sha256(model.saveToString().encode("utf-8"))
+    h.update(f"\0{name}\0{frame}\0{description}\0".encode())
+    h.update(extra)
+    h.update(np.asarray(reference_q, dtype=float).tobytes())
+    for branch in sorted(seeds):
+        h.update(branch.encode())
+        for seed in seeds[branch]:
+            h.update(np.asarray(seed, dtype=float).tobytes())
+    return h.hexdigest()
+
+
 def crba_stack(model: Any, data: Any, q: np.ndarray) -> np.ndarray:
     """Joint-space inertias ``B_Q(q_i)`` of a Pinocchio model for each row of ``q``, (N, n, n).
 
@@ -1145,16 +1180,7 @@ class PinocchioRobot(Robot):
     def fingerprint(self) -> str:
         """SHA-256 of the whole serialised Pinocchio model (joints, placements, inertias, limits,
         frames), the operational frame, the name, IK seeds and reference pose."""
-        import hashlib
-
-        h = hashlib.sha256(self.model.saveToString().encode("utf-8"))
-        h.update(f"\0{self.name}\0{self.frame}\0{self.description}\0".encode())
-        h.update(np.asarray(self.reference_q, dtype=float).tobytes())
-        for branch in sorted(self._seeds):
-            h.update(branch.encode())
-            for seed in self._seeds[branch]:
-                h.update(np.asarray(seed, dtype=float).tobytes())
-        return h.hexdigest()
+        return model_fingerprint(self.model, self.name, self.frame, self.description, self.reference_q, self._seeds)
 
     def __getstate__(self) -> dict:
         # Picklable for worker processes: the model travels, the work data is rebuilt.

@@ -705,7 +705,7 @@ def _python_loop6(arm: Arm6, gains: Gains, task: _Task6, common: dict[str, Any],
             break
         x = arm.coords(q)
         f, pen = contact(x)
-        # contact, losses and the kept samples (fastsim6._loop6 and _digital6 count them the same way)
+        # contact, losses and the kept samples (fastsim6._contact_count counts them the same way)
         max_pen = max(max_pen, pen)
         if pen > 0.0:
             in_contact = True

@@ -248,6 +248,19 @@ def _deriv(mdl, q, qd, w, gains, x_d, f_d, nrm, c0, k, R0T, L, ws):  # noqa: ANN
     return _fs._solve(M, rhs), f_d - f, x, f, pen
 
 
+@_fs._njit_inline
+def _contact_count(pen: float, max_pen: float, in_contact: bool, losses: int):  # noqa: ANN202 - numba tuple
+    """After a step at penetration ``pen``: the largest penetration, whether the arm is in
+    contact and the losses of contact so far (``arm6._python_loop6`` counts them the same way)."""
+    max_pen = max(max_pen, pen)
+    if pen > 0.0:
+        in_contact = True
+    elif in_contact:
+        losses += 1
+        in_contact = False
+    return max_pen, in_contact, losses
+
+
 @_fs._keyed_on_laws
 @_njit
 def _loop6(mdl, q0, x_d, f_d, nrm, c0, k, R0T, L, gains, h, n_steps, record_every):  # noqa: ANN001, ANN202
@@ -266,12 +279,7 @@ def _loop6(mdl, q0, x_d, f_d, nrm, c0, k, R0T, L, gains, h, n_steps, record_ever
         a1, w1, x, f, pen = _deriv(mdl, q, qd, w, gains, x_d, f_d, nrm, c0, k, R0T, L, ws)
         # the state after step i - 1: contact, losses and the kept samples
         if i > 0:
-            max_pen = max(max_pen, pen)
-            if pen > 0.0:
-                in_contact = True
-            elif in_contact:
-                losses += 1
-                in_contact = False
+            max_pen, in_contact, losses = _contact_count(pen, max_pen, in_contact, losses)
         if i == 0 or i % record_every == 0 or i == n_steps:
             t_o[rec], q_o[rec], x_o[rec], f_o[rec] = i * h, q, x, f
             qd_o[rec], w_o[rec] = qd, w
@@ -346,12 +354,7 @@ def _digital6(mdl, q0, x_d1, f_d, nrm, c0, k, R0T, L, gains, h, T, n_steps, subs
         f[0], f[1], f[2] = fp[0], fp[1], fp[2]
         # the state after step i - 1: contact, losses and the kept samples
         if i > 0:
-            max_pen = max(max_pen, pen)
-            if pen > 0.0:
-                in_contact = True
-            elif in_contact:
-                losses += 1
-                in_contact = False
+            max_pen, in_contact, losses = _contact_count(pen, max_pen, in_contact, losses)
         if i == 0 or i % record_every == 0 or i == n_steps:
             t_o[rec], q_o[rec], x_o[rec], f_o[rec] = i * h, q, x, f
             qd_o[rec], w_o[rec], xd_o[rec] = qd, w, x_d
