@@ -393,15 +393,16 @@ def _compiled_runs(loop: _ApproachLoop, st: _ApproachState, steps: int, b_arr: n
     nb, T = b_arr.size, task.T
     if st.w_prev is None:
         st.w_prev = np.zeros(nb)
-    w_out, X_free, hits = np.zeros(nb), np.zeros((nb, loop.nx)), np.zeros(nb, dtype=np.int64)
+    work = _fa.Work.for_batch(nb, loop.nx, _DIVERGED)
     j = 0
     while j < steps:
-        j, n = _fa.advance(j, steps, loop, st, task, k_arr, v_arr, _DIVERGED, j > 0, w_out, X_free, hits)
+        j, n = _fa.advance(j, steps, loop, st, task, k_arr, v_arr, work)
         if n <= 0:
             return
         t = j * T
-        for i in (int(h) for h in hits[:n]):
-            x_new = _impact(loop, st, i, t, float(st.X[i, 0]), float(st.X[i, 1]), float(w_out[i]), b_arr, k_arr, task)
+        for i in (int(h) for h in work.hits[:n]):
+            x_new = _impact(loop, st, i, t, float(st.X[i, 0]), float(st.X[i, 1]), float(work.w_out[i]), b_arr, k_arr,
+                            task)
             st.contact[i] = True
             y_new = float(x_new[0])
             st.peak[i] = max(st.peak[i], k_arr[i] * y_new)

@@ -25,6 +25,7 @@ the two agree to rounding (the tests bound the difference), not bit for bit.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -32,7 +33,7 @@ import numpy as np
 from lyapforce.simulation import fastsim as _fs
 from lyapforce.spec import INTEGRAL_CODES
 
-__all__ = ["advance", "is_available", "ensure_loaded"]
+__all__ = ["advance", "Work", "is_available", "ensure_loaded"]
 
 _njit, _njit_law = _fs._njit, _fs._njit_law
 _component = _njit_law(_fs._CONTROL_LAWS.component)  # u_i of (16), one component
@@ -168,15 +169,42 @@ def ensure_loaded() -> None:
              z1.copy(), np.zeros(1, dtype=np.bool_), z1 + 1.0, z1.copy(), np.zeros((1, 2)), np.zeros(1, dtype=np.int64))
 
 
+@dataclass(frozen=True, eq=False)
+class Work:
+    """What :func:`advance` writes besides the batch's state, and the divergence limit.
+
+    Attributes
+    ----------
+    diverged_at : float
+        Penetration beyond which a run is called diverged, m.
+    w_out : ndarray (N,)
+        Each run's held command of the returned sample.
+    X_free : ndarray (N, nx)
+        For the runs that hit, their free-flight state at the end of the sample.
+    hits : ndarray of int (N,)
+        The runs that hit in the returned sample (the first ``n`` entries).
+    """
+
+    diverged_at: float
+    w_out: np.ndarray
+    X_free: np.ndarray
+    hits: np.ndarray
+
+    @classmethod
+    def for_batch(cls, runs: int, nx: int, diverged_at: float) -> Work:
+        """Buffers for a batch of ``runs`` runs of state size ``nx``."""
+        return cls(float(diverged_at), np.zeros(runs), np.zeros((runs, nx)), np.zeros(runs, dtype=np.int64))
+
+
 def advance(j0: int, steps: int, loop: Any, st: Any, task: Any, k_arr: np.ndarray, v_arr: np.ndarray,
-            diverged_at: float, have_prev: bool, w_out: np.ndarray, X_free: np.ndarray,
-            hits: np.ndarray) -> tuple[int, int]:
+            work: Work) -> tuple[int, int]:
     """Run samples ``j0 …`` of a batch until every run is done or some run hits the surface.
 
     Parameters
     ----------
     j0, steps : int
-        First sample and the number of samples of the batch.
+        First sample and the number of samples of the batch (a computation delay holds the
+        previous sample's command from ``j0 > 0`` on).
     loop : _ApproachLoop
         The batch's fixed parts (:func:`lyapforce.simulation.approach._approach_loop`).
     st : _ApproachState
@@ -186,15 +214,8 @@ def advance(j0: int, steps: int, loop: Any, st: Any, task: Any, k_arr: np.ndarra
         T, force, set-point depth, start offset.
     k_arr, v_arr : ndarray
         Each run's stiffness (N/m) and set-point speed (m/s).
-    diverged_at : float
-        Penetration beyond which a run is called diverged, m.
-    have_prev : bool
-        Whether a command of an earlier sample is held (computation delay).
-    w_out, X_free : ndarray
-        Out: each run's held command and, for the runs that hit, their free-flight state at the
-        end of the sample.
-    hits : ndarray of int
-        Out: the runs that hit in the returned sample (the first ``n`` entries).
+    work : Work
+        The divergence limit and the outputs beside the state.
 
     Returns
     -------
@@ -210,10 +231,10 @@ def advance(j0: int, steps: int, loop: Any, st: Any, task: Any, k_arr: np.ndarra
     ctrl = (code, float(loop.thr), limit, bool(loop.late))  # the kernels' (variant, threshold, limit, late)
     j, n = _advance(int(j0), int(steps), float(task.T), float(task.f_dn), float(task.setpoint_depth),
                     float(task.start_offset), float(g.kp), float(g.kd), float(g.kf), float(g.ki), ctrl,
-                    bool(loop.late), float(diverged_at), analog_c,
+                    bool(loop.late), work.diverged_at, analog_c,
                     np.ascontiguousarray(loop.As, dtype=float), np.ascontiguousarray(loop.bs, dtype=float),
                     np.ascontiguousarray(loop.cs_row, dtype=float), float(loop.ds),
                     loop.Pc, loop.Gc, loop.Pf, loop.Gf, k_arr, v_arr,
-                    st.X, st.integ, st.S, st.w_prev, bool(have_prev), st.contact, st.done, st.peak, st.lost,
-                    st.t_end, w_out, X_free, hits)
+                    st.X, st.integ, st.S, st.w_prev, j0 > 0, st.contact, st.done, st.peak, st.lost,
+                    st.t_end, work.w_out, work.X_free, work.hits)
     return int(j), int(n)
