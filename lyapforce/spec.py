@@ -1458,6 +1458,14 @@ class Problem:
                 f"{mf:g} N is not above the desired force task.force = {self.task.force:g} N; "
                 "the steady state (13) alone reaches f_d.",
             )
+        c = self.controller
+        if c.integral == IntegralVariant.IN_CONTACT and self.task.force > 0 and c.threshold(self.task.force) >= self.task.force:
+            raise SpecError(
+                "controller.contact_threshold",
+                f"{c.threshold(self.task.force):g} N is not below the desired force task.force = {self.task.force:g} N: "
+                "the in_contact integral runs only while the measured force exceeds it, so the force would not settle "
+                "at f_d (the steady state (13) is not reached); give a threshold below f_d (default f_d/10).",
+            )
 
 
     @property

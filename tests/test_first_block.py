@@ -124,4 +124,5 @@ def test_an_empty_guaranteed_region_is_said_in_the_headline_and_the_first_line(d
     lines = first_block_text(empty)
     assert lines[0] == ("verdict: CERTIFIED in contact, but no initial condition is guaranteed (the region "
                         "from V (29) is empty; the first line says why)")
-    assert lines[1].endswith("is empty: no start is guaranteed") and "stable in contact" in lines[1]
+    assert "is empty: no start is guaranteed (with the force integral starting at zero, V = " in lines[1]
+    assert lines[1].endswith("; try a larger workspace.e_max)") and "stable in contact" in lines[1]  # the why

@@ -58,8 +58,16 @@ def test_a_stored_design_has_the_same_gains_certificate_and_verdict(cache: Path,
 
 def test_without_reuse_or_with_given_gains_it_always_tunes_or_checks(cache: Path) -> None:
     problem = default_problem()
-    d, _ = _design(problem)
-    assert not d.stored and _entries(cache) == []
+    d, _ = _design(problem)  # tune's and the job's design: tuned, and kept for a later reuse
+    assert not d.stored and d.tuned is not None and len(_entries(cache)) == 1
+    again, _ = _design(problem)
+    assert not again.stored and again.tuned is not None
+    back, _ = _design(problem, reuse=True)
+    assert back.stored and back.gains == d.gains
+    (entry,) = _entries(cache)
+    entry.unlink()
+    _design(problem, keep=False)
+    assert _entries(cache) == []
     given = Gains(kp=3000.0, kd=400.0, kf=0.2, ki=5.0)
     g, _ = _design(problem, gains=given, reuse=True)
     assert not g.stored and g.source is GainSource.GIVEN and _entries(cache) == []

@@ -281,3 +281,36 @@ def test_partial_gains_say_which_gains_were_completed_and_from_where():
     full = design(problem, base.gains, show_progress=False)
     assert full.completed_from == () and "(given, " in design_gains_text(full)
     assert base.completed_from == ()
+
+
+def test_an_integral_setting_that_cannot_reach_f_d_is_refused_on_both_sides() -> None:
+    """in_contact with a threshold at or above f_d, and a clamp at or below the equilibrium's
+    integral ‖w∞‖ (12)-(13) for the gains, would settle away from f_d: refused (exit 2) naming
+    the field; just below / above the limit each passes."""
+    import numpy as np
+
+    from lyapforce.analysis.closedloop import equilibrium_integral
+    from lyapforce.errors import SpecError
+    from lyapforce.spec import ControllerSpec
+
+    base = default_problem()
+    f_d = base.task.force
+    with pytest.raises(SpecError, match="controller.contact_threshold"):
+        dataclasses.replace(base, controller=ControllerSpec(integral="in_contact", contact_threshold=f_d))
+    dataclasses.replace(base, controller=ControllerSpec(integral="in_contact", contact_threshold=0.99 * f_d))
+    gains = Gains(kp=5000.0, kd=500.0, kf=0.0, ki=4.83)
+    env, task = base.environment, base.task
+    need = max(float(np.linalg.norm(equilibrium_integral(gains, n=env.n, x0=env.x0, k=k, x_d=task.position,
+                                                          f_dn=task.force)))
+               for k in (env.stiffness_min, env.stiffness, env.stiffness_max))
+    assert need > 1.0  # the default's set point lies 2 cm behind the surface
+    pb = problem_bounds(base, show_progress=False)
+    low = dataclasses.replace(base, controller=ControllerSpec(integral="clamped", integral_limit=0.999 * need))
+    with pytest.raises(SpecError, match="controller.integral_limit") as exc:
+        design(low, gains, bounds=pb, sample_period=False)
+    assert f"{need:.4g} N s" in str(exc.value)
+    high = dataclasses.replace(base, controller=ControllerSpec(integral="clamped", integral_limit=1.001 * need))
+    assert design(high, gains, bounds=pb, sample_period=False).certified
+    res = runner.invoke(app, ["simulate", "-q", "--integral", "clamped", "--integral-limit", "0.5",
+                              "--kp", "5000", "--kd", "500", "--kf", "0", "--ki", "4.83"])
+    assert res.exit_code == 2 and "integral_limit" in res.output

@@ -70,7 +70,7 @@ def export_command(
     flags: Overrides = Overrides(),  # noqa: B008 - the gain and bound flags (override_flags)
     fmt: Annotated[str, typer.Option("--format", help="What to write. " + _formats_help() + ".",
                                      show_default=False)] = "",
-    out: Annotated[Path | None, typer.Option("--out", help="Folder for the exported files (created when missing).",
+    out: Annotated[Path | None, typer.Option("--out", help="Folder for the exported files (created when missing; its parent folder must exist).",
                                              show_default=False)] = None,
     force: Annotated[bool, typer.Option("--force", help="Export gains that are not certified; every file then "
                                                         "says so.")] = False,

@@ -420,6 +420,7 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: 
             ("V (29) at m = 6 non-increasing",
              num(s.metrics.v_nonincreasing) if s.metrics and s.metrics.v_nonincreasing is not None
              else V_NOT_EVALUATED),
+            ("converged", "yes" if s.metrics is not None and s.metrics.converged else "no"),
             ("diverged", "yes" if s.diverged else "no"),
             ("simulated / wall time", f"{s.duration:.4g} s / {s.wall_time:.3g} s "
                                       f"(real-time factor {s.real_time_factor:.3g}, "

@@ -21,7 +21,9 @@ What a design read back rests on:
   and :meth:`lyapforce.analysis.stiffness.SamplePeriodConstraint.verdict` when T constrained
   the design), and the entry is used only when they pass exactly as stored. The envelope
   requirement's outcome (a scan of approach runs, seconds) is read back as stored.
-* Only tuned, certified designs are kept; given gains are checked every time (it is cheap).
+* Only tuned, certified designs are kept (by every design that tunes:
+  :func:`lyapforce.gains.workflow.design` with ``keep=True``, its default); given gains are
+  checked every time (it is cheap).
 
 What a design read back lacks: the tuning's own record (``Design.tuned``, ``Design.sampled_tune``:
 the solver's steps, the active limits, the decay rate), so the commands that show those

@@ -34,9 +34,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from lyapforce.analysis.conditions import CheckResult, check
 from lyapforce.errors import BoundsCoverageWarning, InfeasibleError, SpecError
-from lyapforce.spec import Gains, PlantBounds, Problem, Workspace
+from lyapforce.spec import Gains, IntegralVariant, PlantBounds, Problem, Workspace
 from lyapforce.status import BoundsKind, GainSource, SamplePeriodStatus, Verdict
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
@@ -345,6 +347,7 @@ def design(
     solver: str = "CLARABEL",
     show_progress: bool | None = None,
     reuse: bool = False,
+    keep: bool = True,
 ) -> Design:
     """Steps 1–3: bounds, then the gains (given and checked, or tuned), with T as the rule says.
 
@@ -378,7 +381,10 @@ def design(
         (``simulate``, ``envelope``, ``campaign``): gains to be tuned are read back from the
         disk cache when this installation tuned them for the same problem, bounds and code
         before, with the certificate and the T verdict computed again
-        (:mod:`lyapforce.gains.stored`; :attr:`Design.stored`); else tuned and kept there.
+        (:mod:`lyapforce.gains.stored`; :attr:`Design.stored`); else tuned.
+    keep : bool
+        Keep tuned, certified gains in the disk cache for a later ``reuse`` (default; the
+        design's own steps pass False).
 
     Returns
     -------
@@ -393,14 +399,15 @@ def design(
     if bounds is None:
         bounds = problem_bounds(problem, show_progress=show_progress)
     key = None
-    if reuse and gains is None and problem.gains is None:
+    if (reuse or keep) and gains is None and problem.gains is None:
         from lyapforce.gains import stored as _stored
 
         key = _stored.design_key(problem, bounds.plant, bounds.result, solver=solver, sample_period=sample_period)
-        kept = _stored.load(key) if key is not None else None
+        kept = _stored.load(key) if key is not None and reuse else None
         again = _restored(problem, bounds, kept) if kept is not None else None
         if again is not None:
             _stored.reissue(kept)
+            _check_clamp(problem, again.gains)
             return again
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -411,7 +418,31 @@ def design(
         _stored.store(key, _stored.StoredDesign(
             out.gains, float(out.rho), out.sample_period, out.envelope_requirement,
             tuple((w.category.__name__, str(w.message)) for w in caught)))
+    _check_clamp(problem, out.gains)
     return replace(out, warned=tuple(str(w.message) for w in caught)) if caught else out
+
+
+def _check_clamp(problem: Problem, gains: Gains) -> None:
+    """Refuse a clamped integral whose limit is below the integral the equilibrium (12)-(13)
+    needs with ``gains`` (:func:`lyapforce.analysis.closedloop.equilibrium_integral`, largest over
+    k in [k_min, k_max]): clamped there, the loop settles away from f_d."""
+    c = problem.controller
+    if c.integral != IntegralVariant.CLAMPED or c.integral_limit is None:
+        return
+    from lyapforce.analysis.closedloop import equilibrium_integral
+
+    env, task = problem.environment, problem.task
+    need = max(float(np.linalg.norm(equilibrium_integral(gains, n=env.n, x0=env.x0, k=float(k), x_d=task.position,
+                                                          f_dn=task.force)))
+               for k in (env.stiffness_min, env.stiffness, env.stiffness_max))
+    if c.integral_limit <= need:
+        raise SpecError(
+            "controller.integral_limit",
+            f"{c.integral_limit:g} N s is not above the force integral the equilibrium (12)-(13) needs with the "
+            f"gains k_P = {gains.kp:g} N/m, k_I = {gains.ki:g} 1/s: up to {need:.4g} N s over k in "
+            f"[{env.stiffness_min:g}, {env.stiffness_max:g}] N/m; clamped below it, the force would not settle at "
+            f"f_d. Raise integral_limit above {need:.4g} N s, or use integral = 'in_contact'.",
+        )
 
 
 def _restored(problem: Problem, bounds: ProblemBounds, kept: Any) -> Design | None:
@@ -444,7 +475,7 @@ def _design(problem: Problem, gains: Gains | Mapping[str, float] | None, bounds:
     completed: tuple[tuple[str, str], ...] = ()
     if chosen is None and source is GainSource.GIVEN:
         assert isinstance(gains, Mapping)
-        base = design(problem, bounds=bounds, sample_period=sample_period, solver=solver)
+        base = design(problem, bounds=bounds, sample_period=sample_period, solver=solver, keep=False)
         chosen = replace(base.gains, **{k: float(v) for k, v in gains.items()})
         completed = tuple((name, str(base.source)) for name in GAIN_NAMES if name not in gains)
     pb = bounds.plant
@@ -527,7 +558,7 @@ def _design_for_envelope(
         return replace(base, envelope_requirement=check_requirement(problem, base.gains, base.plant))
 
     def redesign(limits: object) -> Design:
-        d = design(replace(plain, limits=limits), bounds=bounds, sample_period=sample_period,
+        d = design(replace(plain, limits=limits), bounds=bounds, sample_period=sample_period, keep=False,
                    solver=solver)
         return replace(d, problem=problem)
 

@@ -577,7 +577,10 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
         ("proved" if job.certified else "NOT proved")
         + f" for {lam}, Φ = {f(pb.phi)} kg ({job.bounds.kind}), k in [{f(k_lo)}, {f(k_hi)}] N/m"
         + ("; but the guaranteed region of initial conditions (from V (29), ‖e‖ ≤ e_max = "
-           f"{f(roa.e_max, unit='m')}) is empty: no start is guaranteed" if no_start else ""))
+           f"{f(roa.e_max, unit='m')}) is empty: no start is guaranteed (with the force integral starting "
+           f"at zero, V = {f(roa.rest_value, unit='J')} at zero error and speed, at or above the largest level "
+           f"set inside the ball, c* = {f(roa.level, unit='J')}; try a larger workspace.e_max)"
+           if no_start else ""))
 
     env = job.envelope
     b = job.beyond
