@@ -498,14 +498,14 @@ def _terminate(tmp_path: Path, args: list[str], wait_children: int) -> tuple[int
         while time.time() - t0 < 150 and p.poll() is None:
             kids = [k.pid for k in proc.children(recursive=True)]
             if len(kids) >= wait_children:
-                # the workers of the work itself, not a short-lived fork of an earlier stage (the
-                # bound search's branches, which can live a second or two): the same workers
-                # still there one and two seconds later, else look again
+                # workers at work, not a fork that is ending: the same workers still there 0.4 and
+                # 0.8 s later, else look again (the main job's forked stages now last two to three
+                # seconds, so a longer wait can miss them all)
                 first = set(kids)
-                time.sleep(1.0)
+                time.sleep(0.4)
                 second = {k.pid for k in proc.children(recursive=True)}
                 if len(first & second) >= wait_children:
-                    time.sleep(1.0)  # working
+                    time.sleep(0.4)  # working
                     kids = [k.pid for k in proc.children(recursive=True)]
                     if len(first & set(kids)) >= wait_children:
                         break
