@@ -4,7 +4,7 @@ Rows:
 
 * the default UR5 run (5 s, T = 1 ms zero-order hold, RK4, contact at 1e4 N/m, law (16))
   on the compiled core (:mod:`lyapforce.simulation.fastsim`, what ``simulate`` picks by default),
-  target >= 100x real time, against three peers running the same law from the same state,
+  target >= 150x real time (issue 23; the first issue's was 100x), against three peers running the same law from the same state,
   each its own row with ratio = peer wall / compiled wall and the distance of its final
   position from the compiled run's in the note:
 
@@ -57,7 +57,8 @@ from lyapforce.spec import Gains, default_problem
 #: Gains certified for the UR5 default (checked in tests/test_simulate.py).
 GAINS = Gains(kp=5000.0, kd=500.0, kf=2.0, ki=10.0)
 DURATION = 5.0
-TARGET_RTF = 100.0
+#: Issue 23's steady target on the UR5 (a C++ Pinocchio RK4 loop of the same run: 165x).
+TARGET_RTF = 150.0
 #: The compiled core against MuJoCo running the same law.
 TARGET_MUJOCO = 3.0
 #: Trajectories of the compiled core and the Python loop (max norm, relative).
