@@ -379,6 +379,10 @@ def test_report_writes_the_folder_tune_report_writes(tmp_path, monkeypatch):
     assert res.exit_code == 0, res.output
     for name in ("report.html", "report.pdf", "report.json"):
         assert (tmp_path / "lyapforce-report" / name).stat().st_size > 0
+    # it prints the verdict and its answers as `tune --report` does (the new-user trial found none)
+    lines = res.stdout.splitlines()
+    assert lines[0].startswith("verdict: ") and "what each answer covers" in res.stdout
+    assert "lyapforce-report/report.html#covers" in res.stdout and "wrote " not in res.stdout  # quiet
 
 
 def test_json_provenance_keys_are_the_same_in_every_command():

@@ -127,8 +127,13 @@ def report_command(
 
         files = write_report_files(job, html=html, pdf=pdf)
         paths = [p for p in (files.html, files.pdf) if p is not None]
+    from lyapforce.report.wording import first_block_text
+
+    page = next((p for p in paths if p.suffix in (".html", ".htm")), None)
+    # the verdict and its answers, as `tune --report` prints them (the 6-DOF model line included)
+    typer.echo("\n".join(first_block_text(job, None if page is None else str(page))))
+    typer.echo(f"{job.problem.name}: gains {design_gains_text(job.design, job.certified)}")
     if not quiet:
-        typer.echo(f"{job.problem.name}: gains {design_gains_text(job.design, job.certified)}")
         for path in paths:
             typer.echo(f"wrote {path}")
 
