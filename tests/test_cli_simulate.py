@@ -152,3 +152,19 @@ def test_simulate_ur5_default_with_flags():
     assert d["robot"] == "ur5" and d["certified"] is True
     assert d["metrics"]["distance_to_equilibrium"] <= tol.FINAL_POSITION_ATOL
     assert d["metrics"]["final_tangential_error"] <= 1e-6
+
+
+def test_simulate_text_names_the_integral_variant_and_the_set_point():
+    """The digital run's header says which integral variant and set point ran (new-user trial:
+    only the lower peak showed them)."""
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    r = CliRunner().invoke(app, ["simulate", "-q", "--duration", "0.05"])
+    assert r.exit_code == 0, r.output
+    line = r.output.splitlines()[2]
+    assert line.startswith("integral: integral held while the measured force is at or below 1 N (free space)")
+    assert line.endswith("set point moved to task.position at 0.02 m/s (controller.approach_speed_limit).")
+    r = CliRunner().invoke(app, ["simulate", "-q", "--duration", "0.05", "--integral", "always"])
+    assert "integral: integral as printed in (16)" in r.output.splitlines()[2]

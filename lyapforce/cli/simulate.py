@@ -306,10 +306,20 @@ def simulate_command(
     if T_run > 0:
         from lyapforce.analysis.digital_loop import DigitalLoop
 
-        loop_text = DigitalLoop.from_problem(prob, T_run, spec).describe()
+        loop_text = DigitalLoop.from_problem(prob, T_run, spec).describe() + _law_line(prob, controller)
     print_summary(res.summary, choice, loop_text)
     if plot is not None and not quiet:
         typer.echo(f"figure written to {plot}")
+
+
+def _law_line(prob: Any, controller: Any) -> str:
+    """A digital run's integral variant and set point, as a second line (empty for full compensation)."""
+    if str(controller) != str(Controller.PAPER):
+        return ""
+    c = prob.controller
+    ramp = (f"set point moved to task.position at {num(c.approach_speed_limit)} m/s "
+            "(controller.approach_speed_limit)" if c.approach_speed_limit else "set point at task.position from the start")
+    return f"\nintegral: {c.free_space_note(prob.task.force).rstrip('.')}; {ramp}."
 
 
 def with_stiffness(problem: Any, k: float) -> Any:
@@ -394,6 +404,8 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: 
         save_figure(simulation_figure([trace_of6(res)], title=f"6-DOF {run.scenario} run, {controller} controller"),
                     run.plot)
     line = six_dof_line(choice.bounds.result, choice.gains.kp)
+    if loop_text:
+        loop_text += _law_line(prob, controller)
     if json_out:
         emit_json(simulation_document(choice, res))
         return
