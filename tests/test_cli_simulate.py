@@ -168,3 +168,17 @@ def test_simulate_text_names_the_integral_variant_and_the_set_point():
     assert line.endswith("set point moved to task.position at 0.02 m/s (controller.approach_speed_limit).")
     r = CliRunner().invoke(app, ["simulate", "-q", "--duration", "0.05", "--integral", "always"])
     assert "integral: integral as printed in (16)" in r.output.splitlines()[2]
+
+
+def test_a_6dof_delay_longer_than_the_run_is_refused_before_any_design():
+    """One line, exit 2, naming the flag; no design ran (its solver warning used to come first)."""
+    from pathlib import Path
+
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    example = str(Path(__file__).resolve().parents[1] / "examples" / "ur5_6dof_digital.toml")
+    r = CliRunner().invoke(app, ["simulate", example, "--delay-samples", "100000"])
+    assert r.exit_code == 2
+    assert r.output.splitlines() == [r.output.strip()] and r.output.startswith("error: --delay-samples: 100,000 samples")

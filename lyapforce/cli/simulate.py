@@ -385,6 +385,12 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: 
     if T == 0 and (sensor.cutoff_hz is not None or sensor.delay_samples):
         fail("--sample-period: the force filter and the sensor delay model a sampled sensor: give a sample "
              "period T > 0 (or drop --cutoff-hz/--delay-samples and the problem's [sensor] filter and delay).")
+    from lyapforce.spec import check_delay_within_run
+
+    # a delay longer than the run is refused before any design (as the 3-coordinate path does)
+    check_delay_within_run(sensor.delay_samples, T, prob.simulation.duration if duration is None else duration,
+                           "--delay-samples" if run.sensor is not None and run.sensor.delay_samples != prob.sensor.delay_samples
+                           else "sensor.delay_samples")
     choice = resolve_gains(prob, flags, show_progress=False if quiet else None)
     loop_text = None
     if T > 0:
