@@ -33,9 +33,9 @@ the solver's steps, the active limits, the decay rate), so the commands that sho
 from __future__ import annotations
 
 import contextlib
+import math
 import warnings
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 from lyapforce.errors import BoundsCoverageWarning, SolverInaccurateWarning
@@ -54,7 +54,6 @@ _CATEGORIES: dict[str, type[Warning]] = {
     "BoundsCoverageWarning": BoundsCoverageWarning,
     "UserWarning": UserWarning,
 }
-_PACKAGE = Path(__file__).resolve().parents[1]
 
 
 @dataclass(frozen=True)
@@ -81,14 +80,6 @@ class StoredDesign:
     sample_period: SamplePeriodStatus
     envelope_requirement: Any
     warned: tuple[tuple[str, str], ...]
-
-
-def _sources() -> list[str]:
-    names = list(SOURCE_MODULES)
-    for pkg in SOURCE_PACKAGES:
-        names += [str(p.relative_to(_PACKAGE).with_suffix("")).replace("/", ".")
-                  for p in sorted((_PACKAGE / pkg).rglob("*.py"))]
-    return names
 
 
 def design_key(problem: Problem, plant: PlantBounds, result: Any, *, solver: str, sample_period: bool) -> str | None:
@@ -133,7 +124,7 @@ def design_key(problem: Problem, plant: PlantBounds, result: Any, *, solver: str
         "solver": str(solver),
         "sample_period_rule": bool(sample_period),
         "versions": [__version__, numpy.__version__, scipy.__version__, version("cvxpy"), version("clarabel")],
-        "source": _cache.source_digest(*_sources()),
+        "source": _cache.source_digest(*SOURCE_MODULES, *_cache.package_modules(*SOURCE_PACKAGES)),
     })
 
 
@@ -193,16 +184,18 @@ def _rebuild(value: Any) -> StoredDesign:
         from lyapforce.gains.requirement import EnvelopeRequirement
     return StoredDesign(
         gains=_cache.from_dict(Gains, value["gains"]),
-        rho=_cache.from_dict(_Rho, {"rho": value["rho"]}).rho,
+        rho=_finite(value["rho"]),
         sample_period=SamplePeriodStatus(value["sample_period"]),
         envelope_requirement=None if env is None else _cache.from_dict(EnvelopeRequirement, env),
         warned=tuple((w[0], w[1]) for w in warned),
     )
 
 
-@dataclass(frozen=True)
-class _Rho:
-    rho: float
+def _finite(v: Any) -> float:
+    """A stored number: a finite float (no bool, string or null)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise ValueError(f"not a finite number: {v!r}")
+    return float(v)
 
 
 def reissue(stored: StoredDesign) -> None:

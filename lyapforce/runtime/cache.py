@@ -48,7 +48,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-__all__ = ["cache_dir", "cache_key", "checksum", "load", "store", "from_dict", "source_digest"]
+__all__ = ["cache_dir", "cache_key", "checksum", "load", "store", "from_dict", "source_digest", "package_modules"]
 
 #: Environment variable naming the cache folder (default: the platform's user cache folder).
 ENV_DIR = "LYAPFORCE_CACHE_DIR"
@@ -96,6 +96,22 @@ def source_digest(*modules: str) -> str:
         h.update(name.encode())
         h.update((_PACKAGE / f"{name.replace('.', '/')}.py").read_bytes())
     return h.hexdigest()
+
+
+def package_modules(*packages: str) -> list[str]:
+    """The dotted names of every module below ``packages`` (inside lyapforce), for :func:`source_digest`.
+
+    Parameters
+    ----------
+    *packages : str
+        Package names inside lyapforce, e.g. ``"gains"``.
+
+    Returns
+    -------
+    list of str
+    """
+    return [str(p.relative_to(_PACKAGE).with_suffix("")).replace("/", ".")
+            for pkg in packages for p in sorted((_PACKAGE / pkg).rglob("*.py"))]
 
 
 def cache_key(parts: Mapping[str, Any]) -> str:

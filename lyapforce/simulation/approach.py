@@ -196,7 +196,9 @@ def approach_runs(
     st = _ApproachState.at_rest(loop, b_arr.size, start_offset)
     st.t_end = (start_offset + max(setpoint_depth, 0.0)) / v_arr + settle + 1.0
     steps = int(math.ceil(float(np.max(st.t_end)) / T)) + 1
-    if engine == "compiled" or (engine == "auto" and _compiled_available()):
+    from lyapforce.simulation import fastapproach as _fa
+
+    if engine == "compiled" or (engine == "auto" and _fa.is_available()):
         _compiled_runs(loop, st, steps, b_arr, k_arr, v_arr, task)
     else:
         for j in range(steps):
@@ -412,12 +414,6 @@ def _compiled_runs(loop: _ApproachLoop, st: _ApproachState, steps: int, b_arr: n
             st.X[i] = x_new
             st.done[i] = bool(st.lost[i]) or diverged or (t + T >= st.t_end[i])
         j += 1
-
-
-def _compiled_available() -> bool:
-    from lyapforce.simulation.fastsim import HAVE_NUMBA
-
-    return bool(HAVE_NUMBA)
 
 
 def _first_root(y: float, v: float, a: float, T: float) -> float:
