@@ -101,3 +101,25 @@ def test_workers_run_one_blas_thread() -> None:
 
     out = fork_map(threads, [(0,), (1,)], workers=2)
     assert all(t == [1] * len(t) and t for t in out), out
+
+
+@needs_fork
+def test_end_pool_leaves_no_manager_thread_for_the_next_fork() -> None:
+    """A pool ended early (an error, Ctrl-C) has its manager thread gone when end_pool returns:
+    a fork while that thread held the pool's lock left the next workers waiting on it forever
+    (seen once in CI, in the test after the worker error)."""
+    import concurrent.futures as cf
+    import multiprocessing as mp
+    import time
+
+    pool = cf.ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("fork"))
+    futures = [pool.submit(time.sleep, 30) for _ in range(2)]
+    thread = pool._executor_manager_thread
+    assert thread is not None and thread.is_alive()
+    t0 = time.monotonic()
+    _forkmap.end_pool(pool, grace=2.0)
+    assert not thread.is_alive()
+    assert time.monotonic() - t0 < 5.0
+    assert all(f.done() for f in futures)
+    # and a fork_map right after it runs to the end
+    assert fork_map(lambda i: i * i, [(i,) for i in range(4)], workers=2) == [0, 1, 4, 9]

@@ -190,6 +190,7 @@ def end_pool(pool: Any, *, grace: float = GRACE) -> None:
     import time
 
     procs = list((getattr(pool, "_processes", None) or {}).values())
+    thread = getattr(pool, "_executor_manager_thread", None)  # shutdown() forgets it
     pool.shutdown(wait=False, cancel_futures=True)
     for proc in procs:
         proc.terminate()
@@ -199,3 +200,8 @@ def end_pool(pool: Any, *, grace: float = GRACE) -> None:
         if proc.is_alive():
             proc.kill()
             proc.join(timeout=grace)
+    # The pool's manager thread winds down on its own; a fork while it holds the pool's lock
+    # would give the next pool's workers that lock held (a worker's garbage collector then waits
+    # on it forever, in the pool's weakref callback): wait for the thread to end here.
+    if thread is not None:
+        thread.join(timeout=max(deadline - time.monotonic(), 1.0))
