@@ -185,3 +185,17 @@ def test_six_dof_proof_document_is_valid_against_the_bounds_schema() -> None:
     _valid(doc, "bounds")
     with pytest.raises(jsonschema.ValidationError):
         _valid({k: v for k, v in doc.items() if k != "complete"}, "bounds")
+
+
+@pytest.mark.slow  # the example's 6-DOF bounds (about 8 s once, then cached)
+def test_one_reader_reads_the_3_and_6_dof_simulate_documents(printed: dict[str, dict]) -> None:
+    """The run's fields sit at the top level of both ``simulate --json`` documents, with ``dof``:
+    a script reading ``metrics``, ``engine``, ``x_final``, ``f_final`` needs no branch on the arm
+    (the 6-DOF document keeps its ``summary`` too, the same values)."""
+    six = _printed(CASES6["simulate"])
+    for doc, dof in ((printed["simulate"], 3), (six, 6)):
+        assert doc["dof"] == dof
+        assert doc["engine"] in ("compiled", "python")
+        assert len(doc["x_final"]) == dof and len(doc["f_final"]) == dof
+        assert doc["metrics"]["peak_force"] > 0
+    assert {k: six[k] for k in six["summary"]} == six["summary"]

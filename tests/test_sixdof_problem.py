@@ -154,6 +154,18 @@ def test_six_dof_keys_refused_on_a_three_dof_problem(over: dict) -> None:
 def test_validate_cli_exit_codes(tmp_path: Path) -> None:
     r = runner.invoke(app, ["validate", str(EXAMPLE)])
     assert r.exit_code == 0, r.output
+    # the coordinates line every 6-DOF output carries, with the problem's own L, R₀ and φ box
+    line = r.output.splitlines()[1]
+    assert line.startswith("6-DOF: position and orientation, coordinates x = (p, L·φ)")
+    assert "L = 0.1 m" in line and "R₀ = rotation vector (3.14159, 0, 0) rad" in line
+    assert "φ ∈ (-0.15, -0.15, -0.15) .. (0.15, 0.15, 0.15) rad" in line
+    scaled = tmp_path / "scaled.toml"
+    scaled.write_text(EXAMPLE.read_text(encoding="utf-8").replace("length_scale = 0.1", "length_scale = 0.25"),
+                      encoding="utf-8")
+    r = runner.invoke(app, ["validate", str(scaled)])
+    assert r.exit_code == 0 and "L = 0.25 m" in r.output
+    r = runner.invoke(app, ["validate"])  # a 3-coordinate problem has no such line
+    assert r.exit_code == 0 and "6-DOF" not in r.output
     bad = tmp_path / "bad.toml"
     bad.write_text(EXAMPLE.read_text(encoding="utf-8").replace("length_scale = 0.1", "length_scale = -1.0"),
                    encoding="utf-8")

@@ -12,7 +12,7 @@ from pathlib import Path
 import typer
 
 from lyapforce.cli._common import emit_json, guarded, load_problem_arg
-from lyapforce.spec import problem_json_schema
+from lyapforce.spec import Problem, problem_json_schema
 
 __all__ = ["register", "validate_command"]
 
@@ -34,6 +34,21 @@ def validate_command(
         emit_json(prob)
     else:
         typer.echo(f"{'the built-in default' if problem is None else str(problem)}: a valid problem ({prob.name}).")
+        if prob.six_dof:  # the coordinates every 6-DOF output states, from the problem alone
+            typer.echo(_six_dof_line(prob))
+
+
+def _six_dof_line(prob: Problem) -> str:
+    """The "6-DOF: position and orientation, coordinates …" line of a 6-DOF problem as read
+    (:func:`lyapforce.plant.bounds.six_dof_text` on its pose box; no bounds are computed)."""
+    from lyapforce.plant.bounds import six_dof_text
+
+    box = prob.workspace.pose_box()
+    return six_dof_text({
+        "length_scale": box.coordinates.length_scale,
+        "reference_orientation": box.coordinates.reference_orientation,
+        "orientation_box": {"lower": box.orientation_lower, "upper": box.orientation_upper},
+    })
 
 
 def register(app: typer.Typer) -> None:

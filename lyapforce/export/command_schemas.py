@@ -231,9 +231,10 @@ def _simulate() -> dict[str, Any]:
     from lyapforce.export.report_json import arm6_summary_schema
     from lyapforce.simulation.simulate import SimulationSummary
 
-    three = _merged(_design(), dataclass_schema(SimulationSummary), optional=("note",), note={"type": "string"})
-    six = _merged(_design(), optional=("note",), summary=arm6_summary_schema(), dof={"const": 6},
-                  coordinates_text={"type": "string"}, note={"type": "string"})
+    three = _merged(_design(), dataclass_schema(SimulationSummary), optional=("note",), note={"type": "string"},
+                    dof={"const": 3})
+    six = _merged(_design(), arm6_summary_schema(), optional=("note",), summary=arm6_summary_schema(),
+                  dof={"const": 6}, coordinates_text={"type": "string"}, note={"type": "string"})
     return {"anyOf": [three, six]}
 
 

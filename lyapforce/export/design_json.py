@@ -299,7 +299,9 @@ def simulation_document(choice: Any, res: Any) -> dict:
     The keys of :func:`design_json`, then the run's own (its keys win):
     :meth:`lyapforce.simulation.simulate.SimulationResult.to_dict` (the settings and
     ``metrics``) or, for a 6-DOF problem, :meth:`lyapforce.simulation.arm6.Arm6Result.to_dict`
-    (``summary`` and ``dof``) with ``coordinates_text``; ``note`` when the design has one.
+    (the summary's fields at the top level as for a 3-coordinate run, again under ``summary``,
+    and ``dof``) with ``coordinates_text``; ``dof`` (3 or 6) in both; ``note`` when the design
+    has one.
 
     Parameters
     ----------
@@ -314,6 +316,7 @@ def simulation_document(choice: Any, res: Any) -> dict:
     """
     run = res.to_dict()
     out = {**design_json(choice), **run}  # the result's own keys win
+    out.setdefault("dof", 3)  # a 3-coordinate run's document says it too
     if run.get("dof") == 6:  # the 6-joint run: the coordinates its x = (p, L·φ) is in
         from lyapforce.plant.bounds import six_dof_text
 

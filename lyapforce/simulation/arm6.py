@@ -267,10 +267,17 @@ class Arm6Result:
     rho: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """The summary as JSON-ready data (``lyapforce simulate --json``)."""
+        """The summary as JSON-ready data (``lyapforce simulate --json``).
+
+        The summary's fields at the top level, as a 3-coordinate run's
+        (:meth:`lyapforce.simulation.simulate.SimulationResult.to_dict`), so that one script reads
+        ``metrics``, ``engine``, ``x_final`` … of both; the same fields again under ``summary``
+        (the 6-DOF document's earlier shape, kept); ``dof`` = 6.
+        """
         from lyapforce.spec import to_dict
 
-        return {"summary": to_dict(self.summary), "dof": 6}
+        summary = to_dict(self.summary)
+        return {**summary, "summary": summary, "dof": 6}
 
 
 @dataclass(frozen=True)
