@@ -243,6 +243,16 @@ def test_cli_exports_a_six_dof_controller(tmp_path):
     assert r.output.count("\n") == 1 and time.perf_counter() - t0 < 5.0  # one line, before any tuning
     r = runner.invoke(app, ["export", str(EXAMPLE), "--format", "c", "--out", str(tmp_path / "c"), "-q"])
     assert r.exit_code == 2 and "sample period" in r.output  # the example is continuous-time
+    assert "--sample-period" in r.output  # ... and the error says how to give one
+    # --sample-period T designs and exports it at T, as a problem with simulation.sample_period = T
+    r = runner.invoke(app, ["export", str(EXAMPLE), "--format", "python", "--out", str(tmp_path / "pyT"), "-q",
+                            "--sample-period", "0.001"])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "pyT" / "lyapforce_controller.py").read_text() == text
+    for bad in ("0", "-0.001", "nan"):
+        r = runner.invoke(app, ["export", str(EXAMPLE), "--format", "c", "--out", str(tmp_path / "bad"), "-q",
+                                "--sample-period", bad])
+        assert r.exit_code == 2 and "--sample-period" in r.output and "Traceback" not in r.output
     code = f"import sys; sys.path.insert(0, {str(tmp_path / 'py')!r}); import lyapforce_controller as m; " \
            "print(m.coordinates([1,0,0,0,-1,0,0,0,-1], [0.4,0,0.15], [0,0,0,0,0,0]))"
     out = subprocess.run([sys.executable, "-S", "-c", code], capture_output=True, text=True)

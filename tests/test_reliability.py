@@ -123,6 +123,31 @@ class TestWarningPolicy:
         assert not any("old API" in line for line in lines)  # deprecations are not the user's
         assert r.stdout.strip() == "done"
 
+    def test_json_documents_carry_the_warnings_stderr_prints(self) -> None:
+        from lyapforce.cli._common import emit_json
+
+        def body() -> None:
+            warnings.warn("solver inaccurate; re-checked", SolverInaccurateWarning, stacklevel=1)
+            warnings.warn("solver inaccurate; re-checked", SolverInaccurateWarning, stacklevel=1)
+            warnings.warn("first", RuntimeWarning, stacklevel=1)
+            warnings.warn("old API", DeprecationWarning, stacklevel=1)
+            emit_json({"answer": 1})
+
+        r = runner.invoke(_app_with(body), ["run"])
+        assert r.exit_code == 0, r.output
+        doc = json.loads(r.stdout)
+        assert doc == {"answer": 1, "warnings": ["solver inaccurate; re-checked", "first (RuntimeWarning)."]}
+        assert [f"warning: {w}" for w in doc["warnings"]] == r.stderr.splitlines()
+
+        def quiet() -> None:
+            emit_json({"answer": 2})
+            emit_json({"problem": 3}, with_warnings=False)  # validate's documents are data to read back
+
+        r = runner.invoke(_app_with(quiet), ["run"])
+        first, second = r.stdout.split("}\n{")
+        assert json.loads(first + "}") == {"answer": 2, "warnings": []}
+        assert json.loads("{" + second) == {"problem": 3}
+
     def test_warnings_print_before_the_error_line(self) -> None:
         def body() -> None:
             warnings.warn("first", RuntimeWarning, stacklevel=1)

@@ -106,10 +106,14 @@ def _record_warnings() -> warnings.catch_warnings:
     return warnings.catch_warnings(record=True)
 
 
-def _print_warnings(caught: list[warnings.WarningMessage]) -> None:
-    # Called after the recording block has closed: echoing here cannot add to ``caught``
-    # (re-issuing inside the block was an endless loop, issue 12 finding 1).
+#: The warnings the running command has recorded so far (:func:`guarded`), for ``--json``.
+_RECORDED: list[list[warnings.WarningMessage]] = []
+
+
+def _warning_texts(caught: list[warnings.WarningMessage]) -> list[str]:
+    """Each distinct warning once, as printed after ``warning:``."""
     seen: set[tuple[str, str]] = set()
+    out = []
     for w in caught:
         key = (w.category.__name__, str(w.message))
         if key in seen:
@@ -117,9 +121,17 @@ def _print_warnings(caught: list[warnings.WarningMessage]) -> None:
         seen.add(key)
         text = str(w.message).strip().splitlines()[0] if str(w.message).strip() else w.category.__name__
         if issubclass(w.category, (SolverInaccurateWarning, BoundsCoverageWarning)):  # lyapforce's own
-            typer.echo(f"warning: {text}", err=True)
+            out.append(text)
         else:
-            typer.echo(f"warning: {text} ({w.category.__name__}).", err=True)
+            out.append(f"{text} ({w.category.__name__}).")
+    return out
+
+
+def _print_warnings(caught: list[warnings.WarningMessage]) -> None:
+    # Called after the recording block has closed: echoing here cannot add to ``caught``
+    # (re-issuing inside the block was an endless loop, issue 12 finding 1).
+    for text in _warning_texts(caught):
+        typer.echo(f"warning: {text}", err=True)
 
 
 def _silence_stdout() -> None:
@@ -224,6 +236,7 @@ def guarded(fn: F) -> F:
             try:
                 with _record_warnings() as rec, _interrupt.noted():
                     caught = rec  # type: ignore[assignment]
+                    _RECORDED.append(caught)
                     warnings.simplefilter("default")
                     for category in _IGNORED:
                         warnings.simplefilter("ignore", category)
@@ -242,6 +255,8 @@ def guarded(fn: F) -> F:
                     _flush_stdout()  # a closed pipe or a full disk shows here, not at exit
                     return out
             finally:
+                if _RECORDED and _RECORDED[-1] is caught:
+                    _RECORDED.pop()
                 _print_warnings(caught)
         except KeyboardInterrupt:  # Terminated (SIGTERM) included: exit 143
             raise typer.Exit(_ending_on_interrupt()) from None
@@ -296,9 +311,18 @@ def stage(text: str, quiet: bool = False) -> Iterator[None]:
         bar.advance()
 
 
-def emit_json(obj: Any) -> None:
-    """Write ``obj`` (a dataclass, dict or list) as indented JSON on stdout."""
-    text = json.dumps(to_dict(obj), indent=2, allow_nan=False) + "\n"
+def emit_json(obj: Any, *, with_warnings: bool = True) -> None:
+    """Write ``obj`` (a dataclass, dict or list) as indented JSON on stdout.
+
+    With ``with_warnings``, a document (an object) gets ``warnings``: every warning the
+    command raised before it, each once, as stderr prints it after ``warning:`` (an empty list
+    when none), so that a script reading ``--json`` sees a solver's inaccuracy too. ``validate``
+    prints data to read back (the problem, its schema) without it.
+    """
+    doc = to_dict(obj)
+    if with_warnings and isinstance(doc, dict):
+        doc = {**doc, "warnings": _warning_texts(_RECORDED[-1]) if _RECORDED else []}
+    text = json.dumps(doc, indent=2, allow_nan=False) + "\n"
     try:
         sys.stdout.write(text)
     except BrokenPipeError:

@@ -80,6 +80,10 @@ def export_command(
         help="The problem's computation delay ([controller] computation_delay = 1) is your robot interface's "
              "(it applies a returned command one cycle later): the exported step returns u at once instead of "
              "delaying it again.")] = False,
+    sample_period: Annotated[float | None, typer.Option(
+        "--sample-period",
+        help="The controller's period T, s (> 0): the gains are designed and checked at it, as if the "
+             "problem's simulation.sample_period were T (default: the problem's).", show_default=False)] = None,
     quiet: QuietFlag = False,
 ) -> None:
     """Export the certified controller (C header, Python module) or its parameters (JSON, YAML, vendor files).
@@ -114,9 +118,17 @@ def export_command(
         if not quiet:
             typer.echo("note: the problem's [gains] are not used by export; it exports the tuned design "
                        "(give --kp/--kd/--kf/--ki to export other gains).", err=True)
+    if sample_period is not None:  # the period the controller runs at: the design is made for it
+        from dataclasses import replace
+
+        from lyapforce.spec import positive_number
+
+        T = positive_number("--sample-period", sample_period, unit="s")
+        prob = replace(prob, simulation=replace(prob.simulation, sample_period=T))
     if exp.digital and not prob.simulation.sample_period > 0:
         raise SpecError("simulation.sample_period", "the exported controller is digital: give its sample period "
-                        "T > 0 s (simulation.sample_period in the problem file, e.g. 0.001 for 1 kHz).")
+                        "T > 0 s (--sample-period, or simulation.sample_period in the problem file, e.g. 0.001 "
+                        "for 1 kHz).")
     given = flags.gains()
     with stage("export: bounds and design of the gains", quiet):
         run = design(prob, given or None, show_progress=False if quiet else None)

@@ -27,11 +27,11 @@ def validate_command(
 ) -> None:
     """Check a problem file (types, keys, values) without running anything; exit 2 naming the field."""
     if schema:
-        emit_json(problem_json_schema())
+        emit_json(problem_json_schema(), with_warnings=False)
         return
     prob = load_problem_arg(problem)
     if as_json:
-        emit_json(prob)
+        emit_json(prob, with_warnings=False)
     else:
         typer.echo(f"{'the built-in default' if problem is None else str(problem)}: a valid problem ({prob.name}).")
         if prob.six_dof:  # the coordinates every 6-DOF output states, from the problem alone

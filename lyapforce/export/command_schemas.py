@@ -294,15 +294,32 @@ def command_schema(command: str) -> dict[str, Any]:
     dict
     """
     body, what = COMMANDS[command]
+    doc = body() if command in _WITHOUT_WARNINGS else _with_warnings(body())
     return {
         "$schema": DRAFT,
         "$id": f"https://lyapforce.invalid/commands/{command}.schema.json",
         "title": f"lyapforce {command} --json",
         "description": f"Printed by `lyapforce {command} --json`: {what}. Generated from the result types by "
         "`python -m lyapforce.export.command_schemas`. Forces in N, lengths in m, inertias in kg, rates in 1/s; "
-        "a float that is not finite is written as null.",
-        **body(),
+        "a float that is not finite is written as null."
+        + ("" if command in _WITHOUT_WARNINGS else
+           " `warnings`: each warning the command raised (a solver inaccurate, bounds not covering the ball, ...), "
+           "once, as stderr prints it after `warning:`."),
+        **doc,
     }
+
+
+#: Commands whose document is data to read back (the problem as read), without ``warnings``.
+_WITHOUT_WARNINGS = ("validate",)
+
+
+def _with_warnings(body: dict[str, Any]) -> dict[str, Any]:
+    """``body`` (an object, or ``anyOf`` objects) with the required ``warnings`` list of
+    :func:`lyapforce.cli._common.emit_json`."""
+    if "anyOf" in body:
+        return {**body, "anyOf": [_with_warnings(b) for b in body["anyOf"]]}
+    return {**body, "properties": {**body["properties"], "warnings": {"type": "array", "items": {"type": "string"}}},
+            "required": sorted({*body.get("required", ()), "warnings"})}
 
 
 def write_command_schemas(folder: Path = SCHEMA_DIR) -> list[Path]:
