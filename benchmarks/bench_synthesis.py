@@ -7,6 +7,13 @@ Rows (each says whether its peer is another solver or the project itself, "self"
   target <= 50 ms. Peer (self): the
   same design through the cvxpy path (Clarabel, problems compiled once, Parameters set per
   solve); ratio = cvxpy path / direct. The note gives the relative difference of ω*.
+- warm ``tune`` on the default problem against Clarabel solving exactly the SDPs that tune
+  solved (recorded from the same call, each handed Clarabel's own data built beforehand: solver
+  set-up and solve timed), target ratio <= 1.5 (issue 23). Peer: the solver itself. Measured
+  (load 1.4): 62 ms against 13.5 ms, 4.7x. Where tune's other 49 ms go (cProfile, per call):
+  evaluating the LMI coefficients at each ρ (``lmi_data``, 5 blocks per SDP) about 20 ms,
+  building each conic form and its sparse matrices about 17 ms, the final check and linearised
+  decay rate about 12 ms: Python work per SDP, not the solver.
 - cold ``tune``: the first call in a fresh process (imports, the symbolic derivation, the
   sympy split of the blocks), in a subprocess, point-mass example. Peer (self): the same with
   the cvxpy path (adds cvxpy's import and compilation); ratio = cvxpy / direct.
@@ -100,6 +107,8 @@ def rows() -> list[Row]:
             )
         )
 
+    out.append(_against_clarabel(dp, cases["default problem"][1]))
+
     c_direct, c_cvx = _cold("direct"), _cold("cvxpy")
     out.append(
         Row(
@@ -164,6 +173,68 @@ def rows() -> list[Row]:
         )
     )
     return out
+
+
+#: Warm ``tune`` against a direct Clarabel solve of the same SDPs (issue 23's target).
+TARGET_CLARABEL_RATIO = 1.5
+
+
+def _recorded_sdps(p, bounds) -> list:
+    """The SDPs one warm ``tune`` hands to Clarabel, with their options, in order."""
+    seen = []
+    solve = conic.solve_clarabel
+
+    def recording(sdp, options):
+        seen.append((sdp, dict(options)))
+        return solve(sdp, options)
+
+    conic.solve_clarabel = recording
+    try:
+        _tune(p, bounds, backend="direct")
+    finally:
+        conic.solve_clarabel = solve
+    return seen
+
+
+def _clarabel_data(sdp, options) -> tuple:
+    """Clarabel's own problem data of ``sdp`` (as :func:`conic.solve_clarabel` builds it)."""
+    import clarabel
+    from scipy import sparse
+
+    q, A, b, cones = conic.conic_form(sdp)
+    make = {"zero": clarabel.ZeroConeT, "nonneg": clarabel.NonnegativeConeT,
+            "soc": clarabel.SecondOrderConeT, "psd": lambda k: clarabel.PSDTriangleConeT(2)}
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    for key, value in options.items():
+        setattr(settings, key, value)
+    n = A.shape[1]
+    P = sparse.csc_matrix((n, n))
+    return P, q, sparse.csc_matrix(A), b, [make[k](size) for k, size in cones], settings
+
+
+def _against_clarabel(p, bounds) -> Row:
+    """Warm ``tune`` (wall, best of 5) against Clarabel solving exactly the SDPs that tune solved,
+    handed its own data built beforehand (solver set-up and solve timed, best of 5 rounds)."""
+    import clarabel
+
+    t_tune, res, _ = _warm(p, bounds, "direct")
+    sdps = _recorded_sdps(p, bounds)
+    data = [_clarabel_data(sdp, options) for sdp, options in sdps]
+    best = float("inf")
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for P, q, A, b, cones, settings in data:
+            clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
+        best = min(best, time.perf_counter() - t0)
+    ratio = t_tune / best
+    return Row(
+        "tune, warm (default problem) vs Clarabel on the same SDPs",
+        t_tune * 1e3, "ms", f"<= {TARGET_CLARABEL_RATIO:g}x Clarabel", ratio <= TARGET_CLARABEL_RATIO, ratio,
+        f"peer: Clarabel {clarabel.__version__} solving the {len(data)} SDPs this tune solved "
+        f"({res.stats.solves} counted), its data built beforehand: {best * 1e3:.1f} ms (best of 5); "
+        "ratio = tune / Clarabel",
+    )
 
 
 if __name__ == "__main__":
