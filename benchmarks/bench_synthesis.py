@@ -9,8 +9,8 @@ Rows (each says whether its peer is another solver or the project itself, "self"
   solve); ratio = cvxpy path / direct. The note gives the relative difference of ω*.
 - warm ``tune`` on the default problem against Clarabel solving exactly the SDPs that tune
   solved (recorded from the same call, each handed Clarabel's own data built beforehand: solver
-  set-up and solve timed), target ratio <= 1.5 (issue 23). Peer: the solver itself. Measured
-  (load 1.4): 62 ms against 13.5 ms, 4.7x. Where tune's other 49 ms go (cProfile, per call):
+  set-up and solve timed; the data is :func:`conic.clarabel_data`, what tune hands it), target ratio <= 1.5 (issue 23). Peer: the solver itself. Measured
+  (load 1.4): 61 ms against 16.3 ms, 3.7x. Where tune's other 49 ms go (cProfile, per call):
   evaluating the LMI coefficients at each ρ (``lmi_data``, 5 blocks per SDP) about 20 ms,
   building each conic form and its sparse matrices about 17 ms, the final check and linearised
   decay rate about 12 ms: Python work per SDP, not the solver.
@@ -196,23 +196,6 @@ def _recorded_sdps(p, bounds) -> list:
     return seen
 
 
-def _clarabel_data(sdp, options) -> tuple:
-    """Clarabel's own problem data of ``sdp`` (as :func:`conic.solve_clarabel` builds it)."""
-    import clarabel
-    from scipy import sparse
-
-    q, A, b, cones = conic.conic_form(sdp)
-    make = {"zero": clarabel.ZeroConeT, "nonneg": clarabel.NonnegativeConeT,
-            "soc": clarabel.SecondOrderConeT, "psd": lambda k: clarabel.PSDTriangleConeT(2)}
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    for key, value in options.items():
-        setattr(settings, key, value)
-    n = A.shape[1]
-    P = sparse.csc_matrix((n, n))
-    return P, q, sparse.csc_matrix(A), b, [make[k](size) for k, size in cones], settings
-
-
 def _against_clarabel(p, bounds) -> Row:
     """Warm ``tune`` (wall, best of 5) against Clarabel solving exactly the SDPs that tune solved,
     handed its own data built beforehand (solver set-up and solve timed, best of 5 rounds)."""
@@ -220,7 +203,7 @@ def _against_clarabel(p, bounds) -> Row:
 
     t_tune, res, _ = _warm(p, bounds, "direct")
     sdps = _recorded_sdps(p, bounds)
-    data = [_clarabel_data(sdp, options) for sdp, options in sdps]
+    data = [conic.clarabel_data(sdp, options) for sdp, options in sdps]
     best = float("inf")
     for _ in range(5):
         t0 = time.perf_counter()

@@ -346,8 +346,9 @@ def conic_form(sdp: SDPProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray, lis
     return q, np.vstack(rows_A), np.concatenate(rows_b), cones
 
 
-def solve_clarabel(sdp: SDPProblem, options: dict[str, Any]) -> SDPSolution:
-    """Hand the small SDP to Clarabel directly (no cvxpy canonicalisation; same settings)."""
+def clarabel_data(sdp: SDPProblem, options: dict[str, Any]) -> tuple:
+    """Clarabel's own problem data of ``sdp``: ``(P, q, A, b, cones, settings)`` for
+    ``clarabel.DefaultSolver`` (:func:`solve_clarabel` solves it; the benchmarks time it alone)."""
     import clarabel
     from scipy import sparse
 
@@ -366,8 +367,15 @@ def solve_clarabel(sdp: SDPProblem, options: dict[str, Any]) -> SDPSolution:
     # dense CSC (explicit zeros are fine for Clarabel; built without scipy's dense scan)
     A_csc = sparse.csc_matrix((A.ravel(order="F"), np.tile(np.arange(m), n), cols * m), shape=(m, n))
     P = sparse.csc_matrix((np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(n + 1, dtype=np.int64)), shape=(n, n))
-    solver = clarabel.DefaultSolver(P, q, A_csc, b, [make[k](size) for k, size in cones], settings)
-    sol = solver.solve()
+    return P, q, A_csc, b, [make[k](size) for k, size in cones], settings
+
+
+def solve_clarabel(sdp: SDPProblem, options: dict[str, Any]) -> SDPSolution:
+    """Hand the small SDP to Clarabel directly (no cvxpy canonicalisation; same settings)."""
+    import clarabel
+
+    P, q, A, b, cones, settings = clarabel_data(sdp, options)
+    sol = clarabel.DefaultSolver(P, q, A, b, cones, settings).solve()
     status = CLARABEL_STATUS.get(str(sol.status).split(".")[-1], "solver_error")
     out = SDPSolution(status=status, solve_time=float(sol.solve_time))
     if status in SOLVED:
