@@ -8,12 +8,13 @@ Rows (each says whether its peer is another solver or the project itself, "self"
   same design through the cvxpy path (Clarabel, problems compiled once, Parameters set per
   solve); ratio = cvxpy path / direct. The note gives the relative difference of ω*.
 - warm ``tune`` on the default problem against Clarabel solving exactly the SDPs that tune
-  solved (recorded from the same call, each handed Clarabel's own data built beforehand: solver
-  set-up and solve timed; the data is :func:`conic.clarabel_data`, what tune hands it), target ratio <= 1.5 (issue 23). Peer: the solver itself. Measured
-  (load 1.4): 61 ms against 16.3 ms, 3.7x. Where tune's other 49 ms go (cProfile, per call):
-  evaluating the LMI coefficients at each ρ (``lmi_data``, 5 blocks per SDP) about 20 ms,
-  building each conic form and its sparse matrices about 17 ms, the final check and linearised
-  decay rate about 12 ms: Python work per SDP, not the solver.
+  solved (recorded from the same call, each handed the data tune hands it,
+  :func:`conic.clarabel_data`, built beforehand: solver set-up and solve timed), target ratio
+  <= 1.5 (issue 23). Peer: the solver itself. Measured (load 1.4): 61 ms against 16.3 ms,
+  3.7x. Where tune's other 45 ms go (cProfile, per call, profiled times): evaluating the LMI
+  coefficients at each ρ (``lmi_data``, 5 blocks per SDP) about 20 ms, building each conic
+  form and its sparse matrices about 17 ms, the final check and linearised decay rate about
+  12 ms: Python work per SDP, not the solver.
 - cold ``tune``: the first call in a fresh process (imports, the symbolic derivation, the
   sympy split of the blocks), in a subprocess, point-mass example. Peer (self): the same with
   the cvxpy path (adds cvxpy's import and compilation); ratio = cvxpy / direct.
