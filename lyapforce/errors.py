@@ -21,6 +21,7 @@ __all__ = [
     "SimulationError",
     "SolverInaccurateWarning",
     "BoundsCoverageWarning",
+    "CacheWarning",
     "WorkLimitError",
     "ProofError",
     "ProofBudgetError",
@@ -98,6 +99,10 @@ class SimulationError(LyapforceError, RuntimeError):
 
 class SolverInaccurateWarning(UserWarning):
     """A solver returned an ``*_inaccurate`` status; results are re-checked but flagged."""
+
+
+class CacheWarning(UserWarning):
+    """The disk cache cannot be used (its folder is a file): results are computed, not kept."""
 
 
 class BoundsCoverageWarning(UserWarning):

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 import lyapforce.plant.bounds as bounds_mod
+from lyapforce.errors import CacheWarning
 from lyapforce.plant.bounds import BoundsResult, compute_bounds
 from lyapforce.plant.robots import PointRobot, load_robot, ur5
 from lyapforce.runtime import cache as _cache
@@ -101,7 +102,28 @@ def test_off_writes_nothing_and_an_unwritable_folder_is_skipped(cache: Path, mon
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
     monkeypatch.setenv(_cache.ENV_DIR, str(blocker))  # the cache folder cannot be made
-    assert compute_bounds(ur5(), BOX, samples=8).lambda_max > 0
+    monkeypatch.setattr(_cache, "_WARNED", set())
+    with pytest.warns(CacheWarning, match="is a file, not a folder: nothing is cached") as caught:
+        assert compute_bounds(ur5(), BOX, samples=8).lambda_max > 0
+        assert compute_bounds(ur5(), BOX, samples=8).lambda_max > 0
+    assert len([w for w in caught if w.category is CacheWarning]) == 1  # said once per process
+    assert blocker.read_text() == "not a folder"
+
+
+def test_a_cache_folder_that_is_a_file_is_one_warning_line(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    env = {**os.environ, _cache.ENV_DIR: str(blocker), _cache.ENV_SWITCH: "on"}
+    r = subprocess.run([sys.executable, "-m", "lyapforce", "bounds", "--json"], capture_output=True, text=True,
+                       env=env, timeout=120)
+    assert r.returncode == 0, r.stderr
+    lines = [line for line in r.stderr.splitlines() if "LYAPFORCE_CACHE_DIR" in line]
+    assert lines == [f"warning: LYAPFORCE_CACHE_DIR = {str(blocker)!r} is a file, not a folder: nothing is cached "
+                     "(point LYAPFORCE_CACHE_DIR at a folder, or set LYAPFORCE_CACHE=off to say so)."]
+    assert json.loads(r.stdout)["warnings"] == [lines[0].removeprefix("warning: ")]
 
 
 def test_errors_and_the_point_model_are_not_cached(cache: Path) -> None:

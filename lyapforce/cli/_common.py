@@ -24,6 +24,7 @@ import typer
 from lyapforce.analysis.conditions import robustness_rho
 from lyapforce.errors import (
     BoundsCoverageWarning,
+    CacheWarning,
     InfeasibleError,
     LyapforceError,
     ProofBudgetError,
@@ -120,7 +121,7 @@ def _warning_texts(caught: list[warnings.WarningMessage]) -> list[str]:
             continue
         seen.add(key)
         text = str(w.message).strip().splitlines()[0] if str(w.message).strip() else w.category.__name__
-        if issubclass(w.category, (SolverInaccurateWarning, BoundsCoverageWarning)):  # lyapforce's own
+        if issubclass(w.category, (SolverInaccurateWarning, BoundsCoverageWarning, CacheWarning)):  # lyapforce's own
             out.append(text)
         else:
             out.append(f"{text} ({w.category.__name__}).")

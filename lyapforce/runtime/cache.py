@@ -30,7 +30,8 @@ What makes a cached answer trustworthy:
 * Errors are never cached: a search that fails is run, and fails, again.
 
 ``LYAPFORCE_CACHE_DIR`` moves the folder; ``LYAPFORCE_CACHE=off`` turns the cache off.
-A cache that cannot be written (read-only home) is skipped silently: it only saves time.
+A cache that cannot be written (read-only home) is skipped silently: it only saves time. A
+cache folder that is a file is skipped too, with one :class:`~lyapforce.errors.CacheWarning`.
 """
 
 from __future__ import annotations
@@ -73,10 +74,27 @@ def cache_dir() -> Path | None:
         return None
     given = os.environ.get(ENV_DIR)
     if given:
-        return Path(given)
-    import platformdirs
+        folder = Path(given)
+    else:
+        import platformdirs
 
-    return Path(platformdirs.user_cache_dir("lyapforce", appauthor=False))
+        folder = Path(platformdirs.user_cache_dir("lyapforce", appauthor=False))
+    if folder.exists() and not folder.is_dir():  # said once: the cache is off, not broken
+        if str(folder) not in _WARNED:
+            _WARNED.add(str(folder))
+            import warnings
+
+            from lyapforce.errors import CacheWarning
+
+            where = f"{ENV_DIR} = {given!r}" if given else f"the cache folder {str(folder)!r}"
+            warnings.warn(f"{where} is a file, not a folder: nothing is cached (point {ENV_DIR} at a "
+                          f"folder, or set {ENV_SWITCH}=off to say so).", CacheWarning, stacklevel=2)
+        return None
+    return folder
+
+
+#: Cache folders already said to be files (:func:`cache_dir` warns once per process).
+_WARNED: set[str] = set()
 
 
 def source_digest(*modules: str) -> str:
