@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
@@ -289,7 +290,10 @@ class SimulationSummary:
     metrics : SimulationMetrics
         Outcomes.
     engine : Engine
-        Which loop ran: ``"compiled"`` (:mod:`lyapforce.simulation.fastsim`) or ``"python"``.
+        Which loop ran: ``"compiled"`` (a compiled core) or ``"python"``.
+    core : str
+        Which compiled core ran: ``"c"`` (:mod:`lyapforce.simulation.ccore`), ``"numba"``
+        (:mod:`lyapforce.simulation.fastsim`), or ``""`` for the Python loop.
     """
 
     scenario: Scenario
@@ -313,6 +317,7 @@ class SimulationSummary:
     wall_time: float
     metrics: SimulationMetrics
     engine: Engine = Engine.PYTHON
+    core: str = ""
 
 
 @dataclass(frozen=True, eq=False)
@@ -579,12 +584,16 @@ class SimulationOptions:
     compute_lyapunov : bool
         Evaluate V(t) (needs ``rho``).
     engine : Engine
-        ``"compiled"``: the numba loop of :mod:`lyapforce.simulation.fastsim` (Pinocchio arms with
-        revolute/prismatic joints and the point model; the same trajectories as the Python
-        loop to rounding); ``"python"``: the reference loop around the robot's methods;
-        ``"auto"``: compiled when it covers the robot and its kernels are compiled already
-        (in this process or numba's disk cache; :func:`lyapforce.simulation.fastsim.prepare` compiles
-        them when the work repays the one-off compile). ``summary.engine`` says which ran.
+        ``"compiled"``: a compiled loop (Pinocchio arms with revolute/prismatic joints and the
+        point model; the same trajectories as the Python loop to rounding): the C core of
+        :mod:`lyapforce.simulation.ccore` when a C compiler exists (built on first use, about a
+        second, then cached), else the numba core of :mod:`lyapforce.simulation.fastsim`;
+        ``"python"``: the reference loop around the robot's methods; ``"auto"``: the C core
+        when it covers the robot and a compiler exists, else the numba core when its kernels
+        are compiled already (in this process or numba's disk cache;
+        :func:`lyapforce.simulation.fastsim.prepare` compiles them when the work repays the
+        one-off compile), else the Python loop. ``summary.engine`` says which loop ran and
+        ``summary.core`` which compiled core.
     controller_spec : ControllerSpec, optional
         Integral variant and approach-speed limit of the set point; default
         ``problem.controller``. In contact every variant is the law (16) (same steady state
@@ -677,20 +686,20 @@ def simulate(
                      tangential_offset=tangential_offset, setpoint_step=setpoint_step, q_guess=q_guess,
                      desired_mass=desired_mass)
     law = _make_law(robot, controller, gains, ctx.f_d, ctx.m_d)
-    engine = _engine_for(engine, robot)  # both loops run every digital-loop feature: the arm decides
-    if engine == Engine.COMPILED:  # the kernels' load from numba's cache is not the run's time
+    engine, core = _choose_engine(engine, robot)  # every loop runs every digital-loop feature: the arm decides
+    if core == "numba":  # the kernels' load from numba's cache is not the run's time (the C path skips numba)
         from lyapforce.simulation.fastsim import ensure_loaded
 
         ensure_loaded(digital=plan.T > 0)
     t0 = time.perf_counter()
-    rec = _run(robot, controller, gains, law, ctx, plan, engine=engine, integrator=integrator)
+    rec = _run(robot, controller, gains, law, ctx, plan, engine=engine, integrator=integrator, core=core)
     wall = time.perf_counter() - t0
     return _assemble(
         robot, problem, rec, gains=gains, rho=rho, controller=controller, scenario=scenario,
         n=ctx.n, x0=ctx.x0, k=ctx.k, f_dn=ctx.f_dn, x_inf=ctx.x_inf, f_inf=ctx.f_inf, T=plan.T, h=plan.h,
         integrator=integrator, wall=wall, t_event=ctx.setup.t_switch, t_still=ctx.setup.still_from,
         compute_lyapunov=compute_lyapunov,
-        engine=engine,
+        engine=engine, core=core,
     )
 
 
@@ -794,15 +803,16 @@ def _run_setup(
 
 def _run(
     robot: Robot, controller: str, gains: Gains, law: Law, ctx: _RunContext, plan: _Timing, *,
-    engine: Engine, integrator: str,
+    engine: Engine, integrator: str, core: str = "numba",
 ) -> RunRecord:
-    """Step 3 of :func:`simulate`: the run on its engine — compiled core, digital loop or continuous loop."""
+    """Step 3 of :func:`simulate`: the run on its engine — compiled core (``core`` "c" or
+    "numba"), digital loop or continuous loop."""
     n, x0, k, f_d, x_inf, setup = ctx.n, ctx.x0, ctx.k, ctx.f_d, ctx.x_inf, ctx.setup
     if engine == Engine.COMPILED:
         return _run_compiled(
             robot, controller, gains, ctx.m_d, setup, n=n, x0=x0, k=k, f_d=f_d, x_inf=x_inf, T=plan.T,
             h=plan.h, substeps=plan.substeps, duration=plan.duration, integrator=integrator,
-            sensor=plan.sensor, cspec=plan.cspec, f_dn=ctx.f_dn,
+            sensor=plan.sensor, cspec=plan.cspec, f_dn=ctx.f_dn, core=core,
         )
     if plan.T > 0:
         return _run_digital(
@@ -1113,33 +1123,67 @@ def _run_continuous(
 
 
 def _engine_for(engine: Engine, robot: Robot) -> Engine:
-    """The engine a run uses: ``engine``, or for "auto" the compiled core when it covers
-    ``robot`` and its kernels are already compiled (in this process or numba's disk cache):
-    a short first run does not pay the one-off compile (see :func:`lyapforce.simulation.fastsim.prepare`)."""
+    """The engine a run uses (see :func:`_choose_engine`)."""
+    return _choose_engine(engine, robot)[0]
+
+
+def _choose_engine(engine: Engine, robot: Robot) -> tuple[Engine, str]:
+    """The engine a run uses and its compiled core (``"c"``, ``"numba"`` or ``""``).
+
+    ``"python"``: the Python loop. ``"auto"`` and ``"compiled"``: the C core when it covers
+    ``robot`` and a C compiler exists (built here, on first use, so that the build is not the
+    run's time); else the numba core, for "auto" only when its kernels are already compiled
+    (in this process or numba's disk cache: a short first run does not pay the one-off compile,
+    see :func:`lyapforce.simulation.fastsim.prepare`); else the Python loop. A compiler that
+    fails is an error for "compiled" and a warning (then the next engine) for "auto"."""
     if engine == Engine.PYTHON:
-        return engine
-    from lyapforce.simulation.fastsim import is_ready, unsupported_reason
+        return engine, ""
+    from lyapforce.simulation import ccore
+    from lyapforce.simulation.coremodel import unsupported_reason
 
     reason = unsupported_reason(robot)
-    if reason is None and (engine == Engine.COMPILED or is_ready()):
-        return Engine.COMPILED
+    if reason is None and ccore.run_reason(robot) is None:
+        try:
+            ccore.build()
+            return Engine.COMPILED, "c"
+        except ccore.CompilerError as exc:
+            if engine == Engine.COMPILED and not _numba_covers(robot):
+                raise SpecError("engine", f"{exc}; use engine = 'python' (or 'auto').") from None
+            warnings.warn(f"the C simulation core is not available ({exc}); using the next engine",
+                          RuntimeWarning, stacklevel=3)
     if reason is None:
-        return Engine.PYTHON
+        from lyapforce.simulation.fastsim import is_ready
+        from lyapforce.simulation.fastsim import unsupported_reason as numba_reason
+
+        numba_why = numba_reason(robot)
+        if numba_why is None and (engine == Engine.COMPILED or is_ready()):
+            return Engine.COMPILED, "numba"
+        if numba_why is None or engine != Engine.COMPILED:
+            return Engine.PYTHON, ""
+        reason = f"{numba_why} and {ccore.run_reason(robot)}"
     if engine == Engine.COMPILED:
         raise SpecError("engine", f"{reason}; use engine = 'python' (or 'auto').")
-    return Engine.PYTHON
+    return Engine.PYTHON, ""
+
+
+def _numba_covers(robot: Robot) -> bool:
+    from lyapforce.simulation.fastsim import unsupported_reason
+
+    return unsupported_reason(robot) is None
 
 
 def _run_compiled(
     robot: Robot, controller: str, gains: Gains, m_d: float | None, setup: _Setup, *, n: Array,
     x0: Array, k: float, f_d: Array, x_inf: Array, T: float, h: float, substeps: int,
     duration: float, integrator: str, sensor: SensorModel, cspec: Any = None, f_dn: float = 0.0,
+    core: str = "numba",
 ) -> RunRecord:
     """The loop of :func:`_run_digital` (T > 0) or :func:`_run_continuous`, compiled: the same
-    sensor chain, integral variant, computation delay and set-point ramp."""
-    from lyapforce.simulation import fastsim as _fastsim
+    sensor chain, integral variant, computation delay and set-point ramp, on the C core
+    (``core="c"``; a sensor chain beyond its fixed sizes runs on numba) or the numba core."""
+    from lyapforce.simulation import coremodel
 
-    model = _fastsim.export_model(robot)
+    model = coremodel.export_model(robot)
     common = dict(controller=controller, gains=gains, m_d=m_d, q0=setup.q0, qd0=setup.qd0,
                   integral0=setup.integral0, x_d0=setup.x_d0, x_d1=setup.x_d1, n=n, x0=x0, k=k,
                   f_d=f_d, x_inf=x_inf, integrator=integrator, r2=tol.DIVERGENCE_DISTANCE**2,
@@ -1151,15 +1195,21 @@ def _run_compiled(
     if T > 0:
         steps, i_switch, noise = _samples(setup, sensor, T, duration)
         analog, digital = sensor_filters(sensor, T)
-        fr = _fastsim.run(
-            model, i_switch=i_switch, T=T, substeps=substeps, steps=steps, noise=noise,
+        spec = coremodel.CompiledRun(
+            i_switch=i_switch, T=T, substeps=substeps, steps=steps, noise=noise,
             delay_samples=sensor.delay_samples, digital_filter=digital, analog_filter=analog,
             computation_delay=0 if cspec is None else cspec.computation_delay,
             **variant, **ramp, **common,
         )
     else:
-        fr = _fastsim.run(model, h=h, steps=int(round(duration / h)), **variant, **ramp, **common)
-    return fr
+        spec = coremodel.CompiledRun(h=h, steps=int(round(duration / h)), **variant, **ramp, **common)
+    if core == "c":
+        from lyapforce.simulation import ccore
+
+        return ccore.run(model, spec)
+    from lyapforce.simulation import fastsim as _fastsim
+
+    return _fastsim.run(model, spec)
 
 
 def _loss_time(t: Array, in_contact: Array) -> float:
@@ -1290,7 +1340,7 @@ def _assemble(
     robot: Robot, problem: Problem, rec: RunRecord, *, gains: Gains, rho: float | None,
     controller: Controller, scenario: Scenario, n: Array, x0: Array, k: float, f_dn: float, x_inf: Array,
     f_inf: Array, T: float, h: float, integrator: str, wall: float, t_event: float,
-    compute_lyapunov: bool, engine: Engine = Engine.PYTHON, t_still: float | None = None,
+    compute_lyapunov: bool, engine: Engine = Engine.PYTHON, t_still: float | None = None, core: str = "",
 ) -> SimulationResult:
     # t_event: the set-point change (the overshoot is measured from it); t_still: when x_d stops
     # moving (the end of a ramp; settling and V(t) are judged from it)
@@ -1339,6 +1389,7 @@ def _assemble(
         wall_time=wall,
         metrics=metrics,
         engine=engine,
+        core=core if engine == Engine.COMPILED else "",
     )
     return SimulationResult(
         t=t, q=q, qd=qd, x=x, xdot=xdot, f=f, f_measured=fm, u=u, tau=tau,
