@@ -54,7 +54,6 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
-import scipy.linalg
 
 from lyapforce.analysis.closedloop import (
     StiffnessLike,
@@ -235,6 +234,8 @@ def discretize(A: np.ndarray, Bp: np.ndarray, T: float) -> tuple[np.ndarray, np.
     M = np.zeros((n + m, n + m))
     M[:n, :n] = A
     M[:n, n:] = Bp
+    import scipy.linalg  # here: the closed forms above cover the usual plants (scipy.linalg costs 0.1-0.2 s)
+
     E = scipy.linalg.expm(M * t)
     return E[:n, :n], E[:n, n:]
 

@@ -166,7 +166,7 @@ def print_summary(summary: Any, choice: Any, loop_text: str | None = None) -> No
          num(m.v_nonincreasing) if m.v_nonincreasing is not None else V_NOT_EVALUATED),
         ("converged", num(m.converged)),
         ("diverged", f"yes, at t = {m.divergence_time:.4g} s: {m.divergence_reason}" if m.diverged else "no"),
-        ("simulated / wall time", f"{summary.duration:.4g} s / {summary.wall_time:.3g} s"),
+        ("simulated / wall time", f"{summary.duration:.4g} s / {summary.wall_time:.3g} s ({_engine_text(summary)})"),
     ]
     lines.append(rows_text(rows))
     if choice.note:
@@ -289,6 +289,7 @@ def simulate_command(
             f"T = {num(T)} s; this run uses T = {num(sample_period)} s.",
             err=True,
         )
+    _build_c_core(quiet)
     with stage(f"simulate: {scenario} run, {controller} controller", quiet):
         res = simulate(
             prob, choice.gains, controller=controller, scenario=scenario, rho=choice.rho,
@@ -361,6 +362,26 @@ class _SixDofRun:
     sample_period: float | None
     plot: Path | None
     sensor: Any = None
+
+
+def _engine_text(summary: Any) -> str:
+    """Which loop ran, for the text output: the C or numba compiled core, or the Python loop."""
+    if summary.engine != Engine.COMPILED:
+        return "the Python loop"
+    return {"c": "the compiled core in C", "numba": "the compiled core in numba"}.get(summary.core,
+                                                                                   "the compiled core")
+
+
+def _build_c_core(quiet: bool) -> None:
+    """Build the C simulation core before the run's own progress bar, with its one-line status
+    (first use only; a compiler that fails is reported by the run, which then falls back)."""
+    from lyapforce.simulation import ccore
+
+    if ccore.is_available():
+        try:
+            ccore.build(show=False if quiet else None)
+        except ccore.CompilerError:
+            pass
 
 
 def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: _SixDofRun,

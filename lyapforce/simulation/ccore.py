@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import atexit
 import ctypes
+import functools
 import hashlib
 import os
 import platform
@@ -153,14 +154,19 @@ def _source() -> str:
 
 
 def _key(cc: str, source: str) -> str:
-    try:
-        version = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30).stdout
-    except (OSError, subprocess.SubprocessError) as exc:
-        raise CompilerError(f"the C compiler {cc!r} does not run: {exc}") from None
+    """SHA-256 of the C text, the compiler's ``--version``, the flags and the platform."""
     h = hashlib.sha256()
-    for part in (source, version, " ".join(FLAGS), platform.machine(), platform.system(), sys.platform):
+    for part in (source, _version(cc), " ".join(FLAGS), platform.machine(), platform.system(), sys.platform):
         h.update(part.encode("utf-8") + b"\0")
     return h.hexdigest()
+
+
+@functools.lru_cache(maxsize=8)
+def _version(cc: str) -> str:
+    try:
+        return subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30).stdout
+    except (OSError, subprocess.SubprocessError) as exc:
+        raise CompilerError(f"the C compiler {cc!r} does not run: {exc}") from None
 
 
 #: The library of this process, and its path.
