@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 import sympy as sp
+from sympy.printing.c import C99CodePrinter
 from sympy.printing.numpy import NumPyPrinter
 
 from lyapforce.derivation import forms as _forms
@@ -46,7 +47,7 @@ from lyapforce.runtime.io import atomic_write
 
 __all__ = [
     "AFFINE_GAINS", "COMPONENT_LAWS", "LAW_TABLE", "SIX_DOF_FORMS", "affine_parts", "law_component", "form_table", "derived_forms", "law_sources", "laws_hash",
-    "derived_laws", "report_of", "module_source", "write_module", "main",
+    "CORE_C_LAWS", "core_c_source", "derived_laws", "report_of", "module_source", "write_module", "main",
 ]
 
 #: The control laws generated for the simulation: key -> (derivation object, what it is,
@@ -434,6 +435,92 @@ def law_sources(d: Derivation) -> list[tuple[str, str, tuple[str, ...], str, str
     return out
 
 
+#: The laws of the C simulation core (``lyapforce/simulation/ccore.c``): key of :data:`LAW_TABLE`
+#: -> the C function printed for it (:func:`core_c_source`).
+CORE_C_LAWS: dict[str, str] = {"paper": "lf_law_paper", "full": "lf_law_full", "integral": "lf_law_integral"}
+
+
+class _CorePrinter(C99CodePrinter):
+    """C99 printer of the core's laws: named symbols, and ``1.0/(b)`` for ``b**-1`` (the Python
+    laws' ``1/(b)``, :class:`_LawPrinter`)."""
+
+    def __init__(self, names: dict[sp.Symbol, str]) -> None:
+        super().__init__()
+        self._names = names
+
+    def _print_Symbol(self, expr: sp.Symbol) -> str:  # noqa: N802 - sympy's printer API
+        return self._names[expr]
+
+    def _print_Pow(self, expr: sp.Pow, rational: bool = False) -> str:  # noqa: ARG002, N802 - sympy's API
+        if expr.exp == -1:
+            return f"1.0/({self._print(expr.base)})"
+        return super()._print_Pow(expr)
+
+
+def core_c_source(d: Derivation) -> str:
+    """The C99 functions of the torque laws (16) and (9)+(11) and of the digital integral's update
+    for the C simulation core (:mod:`lyapforce.simulation.ccore`), shipped as ``C_CORE_LAWS``.
+
+    Printed from the objects of :data:`LAW_TABLE` with the common-subexpression elimination of
+    :func:`law_sources` (the same call, so the same subexpressions and order of terms as the
+    Python functions the numba core compiles: both cores compute the same floating-point
+    operations). Vectors are ``const double v[3]``, ``J`` and ``B_Q`` ``const double M[3][3]``
+    (``M[i][j]``); a torque law writes ``out[3]``; the integral update is one component.
+
+    Parameters
+    ----------
+    d : Derivation
+        The derivation.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    DerivationError
+        If a law holds a symbol that is not one of its parameters.
+    """
+    table, S = _law_parameters(), _make_symbols()
+    parts = []
+    for key, fname in CORE_C_LAWS.items():
+        obj, name, params = LAW_TABLE[key]
+        expr = sp.Matrix(d.objects[obj])
+        if key in COMPONENT_LAWS:  # one component: scalar arguments
+            vectors = tuple(p for p in params if p not in _LAW_SCALARS and p not in SYMBOLS)
+            try:
+                row = law_component(expr, S, tuple(p for p in params if p not in vectors), vectors)
+            except ValueError as exc:
+                raise DerivationError(f"law {key}: {exc}") from None
+            names = {**{table[p]: p for p in params if p not in vectors}, **{table[p][0]: p for p in vectors}}
+            args = ", ".join(f"const double {p}" for p in params)
+            body = _CorePrinter(names).doprint(row)
+            parts.append(f"/* {name} */\nstatic double {fname}({args})\n{{\n    return {body};\n}}\n")
+            continue
+        names, args = {}, []
+        for p in params:
+            m = table[p]
+            if isinstance(m, sp.MatrixBase) and m.cols > 1:
+                names.update({m[i, j]: f"{p}[{i}][{j}]" for i in range(m.rows) for j in range(m.cols)})
+                args.append(f"const double {p}[{m.rows}][{m.cols}]")
+            elif isinstance(m, sp.MatrixBase):
+                names.update({m[i, 0]: f"{p}[{i}]" for i in range(m.rows)})
+                args.append(f"const double {p}[{m.rows}]")
+            else:
+                names[m] = p
+                args.append(f"const double {p}")
+        unknown = expr.free_symbols - set(names)
+        if unknown:
+            raise DerivationError(f"law {key}: symbols {sorted(map(str, unknown))} are not among its parameters")
+        cses, reduced = sp.cse(list(expr), list=False, symbols=sp.numbered_symbols("t"))  # as law_sources
+        printer = _CorePrinter({**names, **{s_: str(s_) for s_, _ in cses}})
+        lines = [f"/* {name} */", f"static void {fname}({', '.join(args)}, double out[3])", "{"]
+        lines += [f"    const double {s_} = {printer.doprint(e)};" for s_, e in cses]
+        lines += [f"    out[{i}] = {printer.doprint(e)};" for i, e in enumerate(reduced)]
+        parts.append("\n".join(lines) + "\n}\n")
+    return "\n".join(parts)
+
+
 def laws_hash(sources: list[tuple[str, str, tuple[str, ...], str, str]]) -> str:
     """SHA-256 (hex) of the laws' generated source (what the compiled core's cache is keyed on).
 
@@ -536,6 +623,8 @@ def module_source(d: Derivation | None = None, *, package: Path | None = None) -
     parts += ["", "LAWS = {"]
     parts += [f"    {key!r}: ({name!r}, {params!r}, {fname})," for key, name, params, fname, _ in laws]
     parts += ["}", f"LAWS_HASH = {laws_hash(laws)!r}", ""]
+    parts += ["# The laws of the C simulation core (lyapforce/simulation/ccore.c), C99 (core_c_source).",
+              f"C_CORE_LAWS = {core_c_source(d)!r}", ""]
     parts += ["REPORT = " + pprint.pformat(report_of(d), width=120, sort_dicts=False), ""]
     body = "\n".join(parts)
     return _forms.header_line(body) + body

@@ -19,6 +19,7 @@ from lyapforce.derivation.forms import ControlLaws, NumericForms, cached_shipped
 __all__ = [
     "numeric_forms",
     "control_laws",
+    "c_core_laws",
     "derivation_report",
 ]
 
@@ -82,6 +83,27 @@ def control_laws() -> ControlLaws:
         parameters={key: tuple(params) for key, (_, params, _) in laws.items()},
         source_hash=digest, source=source,
     )
+
+
+@functools.lru_cache(maxsize=1)
+def c_core_laws() -> str:
+    """The C99 text of the laws (16), (9)+(11) and the integral update for the C simulation core.
+
+    From the shipped module when current (no sympy), otherwise printed from a fresh derivation
+    (:func:`lyapforce.derivation.codegen.core_c_source`).
+
+    Returns
+    -------
+    str
+        Cached; the functions ``lf_law_paper``, ``lf_law_full`` and ``lf_law_integral``.
+    """
+    status, mod = cached_shipped()
+    if status.usable and mod is not None and hasattr(mod, "C_CORE_LAWS"):
+        return str(mod.C_CORE_LAWS)
+    from lyapforce.derivation.codegen import core_c_source
+    from lyapforce.derivation.symbolic import derive
+
+    return core_c_source(derive())
 
 
 def derivation_report(*, rebuild: bool = False) -> dict[str, Any]:

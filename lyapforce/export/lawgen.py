@@ -1,5 +1,4 @@
-"""Generate ``lyapforce/export/_law.py``: the law (16) printed as C99 and as Python, per component,
-and the torque laws of the C simulation core (:func:`core_c_source`).
+"""Generate ``lyapforce/export/_law.py``: the law (16) printed as C99 and as Python, per component.
 
 Run ``python -m lyapforce.export.lawgen`` after any change to the derivation's law (16)
 (:func:`lyapforce.derivation.symbolic._control_laws`, object ``"law_16"``); a test
@@ -27,8 +26,7 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from lyapforce.runtime.io import atomic_write
 
-__all__ = ["LAW_OBJECT", "INTEGRAL_OBJECT", "CORE_LAWS", "law_component", "law_texts", "core_c_source",
-           "module_source", "write_module", "main"]
+__all__ = ["LAW_OBJECT", "INTEGRAL_OBJECT", "law_component", "law_texts", "module_source", "write_module", "main"]
 
 #: The derivation object exported: u of the law (16) in operational space.
 LAW_OBJECT = "law_16"
@@ -130,81 +128,6 @@ def law_texts(d: Any = None) -> dict[str, str]:
             "python_integral": _Py(names(integral, *split(_PY_INTEGRAL))).doprint(integral)}
 
 
-#: The laws of the C simulation core (``lyapforce/simulation/ccore.c``): key of
-#: :data:`lyapforce.derivation.codegen.LAW_TABLE` -> the C function printed for it.
-CORE_LAWS: dict[str, str] = {"paper": "lf_law_paper", "full": "lf_law_full", "integral": "lf_law_integral"}
-
-
-class _CoreC(_C):
-    """C99 printer of the core's laws: ``1.0/(b)`` for ``b**-1``, as the Python laws' ``1/(b)``."""
-
-    def _print_Pow(self, expr: sp.Pow, rational: bool = False) -> str:  # noqa: ARG002 - sympy's API
-        if expr.exp == -1:
-            return f"1.0/({self._print(expr.base)})"
-        return super()._print_Pow(expr)
-
-
-def core_c_source(d: Any = None) -> str:
-    """The C99 functions of the torque laws (16) and (9)+(11) and of the digital integral's
-    update, for the C simulation core (:mod:`lyapforce.simulation.ccore`).
-
-    Printed from the same derivation objects, with the same common-subexpression elimination
-    and order of terms, as the Python functions the numba core compiles
-    (:func:`lyapforce.derivation.codegen.law_sources`), so that both cores compute the same
-    floating-point operations. Vectors are ``const double v[3]`` (``v[i]``), ``J`` and ``B_Q``
-    ``const double M[3][3]`` (``M[i][j]``); the torques are written into ``out[3]``.
-
-    Parameters
-    ----------
-    d : Derivation, optional
-        Default :func:`lyapforce.derivation.symbolic.derive` (run in this process).
-
-    Returns
-    -------
-    str
-    """
-    from lyapforce.derivation.codegen import LAW_TABLE, _law_parameters
-    from lyapforce.derivation.codegen import law_component as component
-    from lyapforce.derivation.symbolic import _make_symbols, derive
-
-    d = derive() if d is None else d
-    S, table = _make_symbols(), _law_parameters()
-    parts = []
-    for key, fname in CORE_LAWS.items():
-        obj, name, params = LAW_TABLE[key]
-        expr = sp.Matrix(d.objects[obj])
-        if key == "integral":  # one component, scalars
-            row = component(expr, S, ("T",), ("w", "f_d", "f"))
-            names = {table["T"]: "T", **{table[p][0]: p for p in ("w", "f_d", "f")}}
-            body = _CoreC(names).doprint(row)
-            args = ", ".join(f"const double {p}" for p in params)
-            parts.append(f"/* {name} */\nstatic double {fname}({args})\n{{\n    return {body};\n}}\n")
-            continue
-        names, args = {}, []
-        for p in params:
-            m = table[p]
-            if isinstance(m, sp.MatrixBase) and m.cols > 1:
-                names.update({m[i, j]: f"{p}[{i}][{j}]" for i in range(m.rows) for j in range(m.cols)})
-                args.append(f"const double {p}[{m.rows}][{m.cols}]")
-            elif isinstance(m, sp.MatrixBase):
-                names.update({m[i, 0]: f"{p}[{i}]" for i in range(m.rows)})
-                args.append(f"const double {p}[{m.rows}]")
-            else:
-                names[m] = p
-                args.append(f"const double {p}")
-        unknown = expr.free_symbols - set(names)
-        if unknown:
-            raise ValueError(f"law {key} holds symbols {sorted(map(str, unknown))} the core does not know")
-        # the call of codegen.law_sources: the same subexpressions, in the same order
-        cses, reduced = sp.cse(list(expr), list=False, symbols=sp.numbered_symbols("t"))
-        printer = _CoreC({**names, **{s_: str(s_) for s_, _ in cses}})
-        lines = [f"/* {name} */", f"static void {fname}({', '.join(args)}, double out[3])", "{"]
-        lines += [f"    const double {s_} = {printer.doprint(e)};" for s_, e in cses]
-        lines += [f"    out[{i}] = {printer.doprint(e)};" for i, e in enumerate(reduced)]
-        parts.append("\n".join(lines) + "\n}\n")
-    return "\n".join(parts)
-
-
 def module_source(d: Any = None) -> str:
     """The full text of ``lyapforce/export/_law.py``.
 
@@ -217,9 +140,6 @@ def module_source(d: Any = None) -> str:
     -------
     str
     """
-    from lyapforce.derivation.symbolic import derive
-
-    d = derive() if d is None else d
     texts = law_texts(d)
     keys = ("c", "python", "c_integral", "python_integral")
     digest = hashlib.sha256("\n".join(texts[k] for k in keys).encode("utf-8")).hexdigest()
@@ -232,8 +152,6 @@ def module_source(d: Any = None) -> str:
         f"C_INTEGRAL = {texts['c_integral']!r}",
         f"PYTHON_INTEGRAL = {texts['python_integral']!r}",
         f"LAW_HASH = {digest!r}",
-        "#: The laws of the C simulation core (lyapforce/simulation/ccore.c), as C99 functions.",
-        f"C_CORE_LAWS = {core_c_source(d)!r}",
         "",
     ])
 

@@ -1,9 +1,10 @@
 /* The C simulation core: the loops of lyapforce/simulation/fastsim.py (_digital, _continuous)
  * in C99, operation for operation (see lyapforce/simulation/ccore.py).
  *
- * Built by lyapforce.simulation.ccore.build(): the generated laws (lyapforce/export/_law.py,
- * C_CORE_LAWS: lf_law_paper, lf_law_full, lf_law_integral, printed from the derivation) are
- * written before this text; nothing here retypes an equation of the paper.
+ * Built by lyapforce.simulation.ccore.build(): the generated laws (lyapforce/derivation/_derived.py,
+ * C_CORE_LAWS: lf_law_paper, lf_law_full, lf_law_integral, printed from the derivation by
+ * lyapforce.derivation.codegen.core_c_source) are written before this text; nothing here retypes
+ * an equation of the paper.
  *
  * Every function mirrors its numba namesake in fastsim.py, with the same order of floating-point
  * operations, so that the two cores agree to rounding (tests/test_ccore.py). The chain has

@@ -6,9 +6,11 @@ delay, zero-order hold over ``substeps`` plant steps, set-point ramp, divergence
 continuous loop (``fastsim._continuous``), with the same dynamics (RNEA bias forces,
 kinetic-energy ``B_Q``, ``g_Q``, ``J``, ``J̇ q̇`` of a chain of three revolute or prismatic
 joints, or the point model), both integrators and the same order of floating-point operations.
-The laws are not in that file: :func:`lyapforce.export.lawgen.core_c_source` prints them from
-the derivation into ``lyapforce/export/_law.py`` (``C_CORE_LAWS``), and :func:`build` puts that
-text before the loops. ``tests/test_ccore.py`` holds this core to the numba core and to the
+The laws are not in that file: :func:`lyapforce.derivation.codegen.core_c_source` prints them
+from the derivation (beside the Python laws the numba core compiles, with the same
+subexpressions) into the shipped ``lyapforce/derivation/_derived.py`` (``C_CORE_LAWS``, read by
+:func:`lyapforce.derivation.results.c_core_laws`), and :func:`build` puts that text before the
+loops. ``tests/test_ccore.py`` holds this core to the numba core and to the
 Python loop of :mod:`lyapforce.simulation.simulate`.
 
 Building. The first use compiles the shared library with the system C compiler (``$CC``, else
@@ -147,10 +149,10 @@ def run_reason(robot: Any) -> str | None:
 
 def _source() -> str:
     """The C text compiled: the generated laws, then ``ccore.c``."""
-    from lyapforce.export._law import C_CORE_LAWS
+    from lyapforce.derivation.results import c_core_laws
 
-    return ("/* generated laws: lyapforce/export/_law.py C_CORE_LAWS (python -m lyapforce.export.lawgen) */\n"
-            + C_CORE_LAWS + "\n" + _SOURCE.read_text(encoding="utf-8"))
+    return ("/* generated laws: lyapforce/derivation/_derived.py C_CORE_LAWS (python -m lyapforce.derivation.codegen) */\n"
+            + c_core_laws() + "\n" + _SOURCE.read_text(encoding="utf-8"))
 
 
 def _key(cc: str, source: str) -> str:
