@@ -964,9 +964,13 @@ def _side_by_side(
     same whether they ran side by side or one after another.
     """
     from lyapforce.runtime.forkmap import fork_map, fork_workers
+    from lyapforce.simulation import ccore
     from lyapforce.simulation import fastsim as _fastsim
 
-    _fastsim.prepare(0)  # loaded here when cached on disk, so that the workers inherit it
+    # a 3-joint compiled core loaded here, so that the workers inherit it: C when it can be built,
+    # else numba's kernels when cached on disk
+    if problem.six_dof or not ccore.prepare_for(robot):
+        _fastsim.prepare(0)
     from lyapforce.simulation import fastapproach as _fastapproach
 
     _fastapproach.ensure_loaded()  # the envelope's approach runs (compiled once, a few seconds)

@@ -48,6 +48,15 @@ GAINS = Gains(kp=5000.0, kd=500.0, kf=2.0, ki=10.0)
 TRAJECTORIES = ("q", "qd", "x", "xdot", "f", "f_measured", "u", "tau", "force_integral", "x_d")
 
 
+@pytest.fixture(autouse=True)
+def _numba_core(monkeypatch):
+    """These tests hold the numba core: the C core (preferred when a compiler exists, and held to
+    this one by tests/test_ccore.py) is set aside, so that engine "compiled" runs numba here."""
+    from lyapforce.simulation import ccore
+
+    monkeypatch.setattr(ccore, "run_reason", lambda robot: "set aside by tests/test_fastsim.py")
+
+
 def _handmade() -> PinocchioRobot:
     """A chain with an unaligned revolute, an unaligned prismatic and an RX joint, random inertias."""
     rng = np.random.default_rng(7)
@@ -139,6 +148,7 @@ def test_compiled_point_model_matches_its_closed_form() -> None:
 
 def _compare(python, compiled) -> float:
     assert python.summary.engine == "python" and compiled.summary.engine == "compiled"
+    assert compiled.summary.core == "numba"
     assert python.t.shape == compiled.t.shape
     np.testing.assert_array_equal(python.t, compiled.t)
     worst = 0.0

@@ -809,9 +809,14 @@ def execute_runs(
 
 def _prepare_3dof(problem: Problem, gains: Gains, samples: Sequence[CampaignSample],
                   kwargs: dict[str, Any]) -> None:
-    """Load the arm here (forked workers inherit it) and the compiled kernels when the campaign
-    is long enough to repay their compile (once per installation)."""
-    _base_robot(problem)
+    """Load the arm here (forked workers inherit it) and a compiled core: the C core when it
+    covers the arm and a compiler exists (built once per installation, about a second), else the
+    numba kernels when the campaign is long enough to repay their compile (once per installation)."""
+    robot = _base_robot(problem)
+    from lyapforce.simulation import ccore
+
+    if ccore.prepare_for(robot):
+        return
     from lyapforce.simulation import fastsim as _fastsim
 
     _fastsim.prepare(len(samples) * _steps_per_run(problem, kwargs))

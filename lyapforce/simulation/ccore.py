@@ -58,7 +58,7 @@ from lyapforce.simulation.coremodel import (
 from lyapforce.simulation.coremodel import unsupported_reason as _model_reason
 
 __all__ = ["CompilerError", "CHUNK", "FLAGS", "is_available", "unavailable_reason", "run_reason", "build",
-           "is_built", "run", "dynamics", "MAX_FILTER"]
+           "is_built", "prepare_for", "run", "dynamics", "MAX_FILTER"]
 
 #: Compiler flags (measured: ``-O3`` and ``-march=native`` are no faster on this loop, see the
 #: benchmarks; the latter would also tie the cached library to one machine).
@@ -283,6 +283,28 @@ def build(*, show: bool | None = None) -> Path:
             raise CompilerError(f"the compiled simulation core {target} does not load")
     _LIB.update(lib=lib, path=target, pid=os.getpid())
     return target
+
+
+def prepare_for(robot: Any) -> bool:
+    """Build (or load) the C core when it can run ``robot``; False when it cannot (no compiler,
+    a model it does not cover, or a compiler that fails): the caller then uses the numba core.
+
+    Parameters
+    ----------
+    robot : Robot or None
+        The arm model (None: not known, False).
+
+    Returns
+    -------
+    bool
+    """
+    if robot is None or run_reason(robot) is not None:
+        return False
+    try:
+        build()
+    except CompilerError:
+        return False
+    return True
 
 
 def _with_status(show: bool | None, work: Any) -> None:
