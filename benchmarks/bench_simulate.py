@@ -3,8 +3,11 @@
 Rows:
 
 * the default UR5 run (5 s, T = 1 ms zero-order hold, RK4, contact at 1e4 N/m, law (16))
-  on the compiled core (:mod:`lyapforce.simulation.fastsim`, what ``simulate`` picks by default),
-  target >= 150x real time (issue 23; the first issue's was 100x), against three peers running the same law from the same state,
+  on the compiled core in C (:mod:`lyapforce.simulation.ccore`, what ``simulate`` picks by default
+  when a C compiler exists), target >= 150x real time (issue 23, where a C++ Pinocchio RK4 loop
+  of the same run does 165x; the first issue's target was 100x), with the numba core
+  (:mod:`lyapforce.simulation.fastsim`) on the same run as a same-project row (trajectories
+  within 1e-12 of the C core's), against three peers running the same law from the same state,
   each its own row with ratio = peer wall / compiled wall and the distance of its final
   position from the compiled run's in the note:
 
@@ -18,8 +21,9 @@ Rows:
     its own RK4 at 1 ms with the torque held over the step, the law in Python and the
     plane's force added at every RK4 stage by a passive-force callback; target: the
     compiled core >= 3x faster;
-* the first-call compile time of the kernels (a fresh numba cache) and the load time of
-  the cached kernels in a new process;
+* the C core's first-use build (an empty cache: the compiler run and the load) and its load
+  from the cache in a new process; the first-call compile time of the numba kernels (a fresh
+  numba cache) and the load time of the cached kernels in a new process;
 * the same digital run with semi-implicit Euler (compiled), peer the Python loop;
 * our continuous-time run (RK4, h = 1 ms) against the peer -- the same continuous
   closed loop (law (16) on the joint-space plant with unilateral contact) integrated by
@@ -245,6 +249,43 @@ def _compile_times() -> tuple[float, float]:
     return times[0], times[1]
 
 
+def _c_build_times() -> tuple[float, float]:
+    """Seconds to build the C core with an empty cache (in a new process), and to load it from there."""
+    import os
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    code = ("import time; t = time.perf_counter(); from lyapforce.simulation import ccore; "
+            "ccore.build(show=False); print(time.perf_counter() - t)")
+    root = str(Path(__file__).resolve().parent.parent)
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "LYAPFORCE_CACHE_DIR": cache,
+               "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
+        env.pop("LYAPFORCE_CACHE", None)
+        times = [float(subprocess.run([sys.executable, "-c", code], env=env, check=True,
+                                      capture_output=True, text=True).stdout.split()[-1])
+                 for _ in range(2)]
+    return times[0], times[1]
+
+
+class _NumbaOnly:
+    """Within it, engine "compiled" runs the numba core (the C core set aside)."""
+
+    def __enter__(self):
+        from lyapforce.simulation import ccore
+
+        self._saved = ccore.run_reason
+        ccore.run_reason = lambda robot: "set aside by the benchmark"
+        return self
+
+    def __exit__(self, *exc):
+        from lyapforce.simulation import ccore
+
+        ccore.run_reason = self._saved
+
+
 def _max_rel(a, b) -> float:
     worst = 0.0
     for name in TRAJECTORIES:
@@ -285,18 +326,32 @@ def rows() -> list[Row]:
                         sample_period=1e-3, integrator=integrator, compute_lyapunov=False,
                         engine=engine)
 
-    run("compiled")  # compile or load the kernels before timing
+    run("compiled")  # build (C) or load the kernels before timing
     wall_c, res_c = _best(lambda: run("compiled"), repeat=7)
     cpu_c = _LAST_CPU[0]
     assert res_c.summary.engine == "compiled"
+    core = {"c": "compiled core in C", "numba": "compiled core in numba"}[res_c.summary.core]
     q0, x_c = res_c.q[0], res_c.x[-1]
     rtf = DURATION / wall_c
     out.append(Row(
-        "simulate UR5 contact 5 s, T=1 ms ZOH, RK4, compiled core", rtf, "x real time",
+        f"simulate UR5 contact 5 s, T=1 ms ZOH, RK4, {core}", rtf, "x real time",
         target=f">= {TARGET_RTF:g}x", met=rtf >= TARGET_RTF,
         note=(f"wall {wall_c * 1e3:.1f} ms (CPU {cpu_c * 1e3:.1f} ms: {DURATION / cpu_c:.0f}x on CPU "
-              f"time) for {int(DURATION / 1e-3)} samples; converged={res_c.metrics.converged}"),
+              f"time) for {int(DURATION / 1e-3)} samples; converged={res_c.metrics.converged}; "
+              "a C++ Pinocchio RK4 loop of this run does 165x (issue 23)"),
     ))
+    if res_c.summary.core == "c":
+        with _NumbaOnly():
+            run("compiled")  # numba's kernels loaded before timing
+            wall_nb, res_nb = _best(lambda: run("compiled"), repeat=5)
+        assert res_nb.summary.core == "numba"
+        err_nb = _max_rel(res_nb, res_c)
+        out.append(Row(
+            "  same project: the compiled core in numba, same run", DURATION / wall_nb, "x real time",
+            target="trajectories within 1e-12", met=err_nb <= 1e-12, ratio=wall_nb / wall_c, self_peer=True,
+            note=(f"ratio = numba wall / C ({wall_nb * 1e3:.1f} ms / {wall_c * 1e3:.1f} ms); "
+                  f"max |numba - C| / max|numba| = {err_nb:.1e}"),
+        ))
     wall_py, res_py = _best(lambda: run("python"), repeat=3)
     err = _max_rel(res_py, res_c)
     out.append(Row(
@@ -329,9 +384,15 @@ def rows() -> list[Row]:
                   f"|x_end compiled - MuJoCo| = {np.linalg.norm(x_c - x_mj):.1e} m; model built "
                   "from the parameters exported from Pinocchio"),
         ))
+    t_build, t_cload = _c_build_times()
+    out.append(Row(
+        "C core: first-use build (empty cache)", t_build, "s",
+        note=f"the system C compiler once per installation (-O2), then cached; loading the cached "
+             f"library in a new process: {t_cload:.3f} s (import included)",
+    ))
     t_compile, t_load = _compile_times()
     out.append(Row(
-        "compiled core: first-call compile (empty numba cache)", t_compile, "s",
+        "numba core: first-call compile (empty numba cache)", t_compile, "s",
         note=f"paid once per installation (cache=True); loading the cached kernels in a new "
              f"process: {t_load:.2f} s",
     ))
