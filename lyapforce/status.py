@@ -525,7 +525,8 @@ class Engine(Described):
 
     AUTO = (
         "auto",
-        "the compiled core when it covers the robot and its kernels are compiled, else the Python loop",
+        "a compiled core when one covers the robot (the C core when a C compiler exists, else the numba "
+        "core when its kernels are compiled), else the Python loop",
     )
     COMPILED = (
         "compiled",

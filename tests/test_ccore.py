@@ -169,6 +169,19 @@ def test_c_core_matches_the_python_loop(kw, ur5_setup) -> None:
     assert c.metrics.converged == py.metrics.converged
 
 
+@pytest.mark.parametrize("case", ["digital-filter-2-delay-noise", "analog-filter-2-substeps", "clamped-late-semi",
+                                  "continuous-clamped-ramp"])
+def test_a_run_in_small_chunks_is_the_same_run(case: str, ur5_setup, monkeypatch) -> None:
+    """The loop's state (delay line, filters, held torque, integral) carries across the calls of a
+    chunked run (the chunks are what lets Ctrl-C in): 7-sample chunks give the very same run."""
+    problem, robot = ur5_setup
+    _, (model, spec) = _captured(monkeypatch, problem, robot, **CASES[case])
+    whole = ccore.run(model, spec)
+    monkeypatch.setattr(ccore, "CHUNK", 7)
+    chunked = ccore.run(model, spec)
+    assert _worst(chunked, whole) == 0.0
+
+
 def test_bad_runs_are_refused_naming_the_field() -> None:
     model = coremodel.export_model(PointRobot())
     z = np.zeros(3)

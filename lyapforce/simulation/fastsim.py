@@ -1,5 +1,11 @@
 r"""Compiled simulation core: the closed loop of :mod:`lyapforce.simulation.simulate` in one numba loop.
 
+Its C twin, :mod:`lyapforce.simulation.ccore` (the same loops in C99, built with the system
+compiler on first use), is what ``simulate`` runs first for a 3-joint arm; this core runs when no
+C compiler is found, and its kernels serve the 6-joint core (:mod:`lyapforce.simulation.fastsim6`)
+and the approach runs (:mod:`lyapforce.simulation.fastapproach`). The model export and the run's
+fields, which both cores read, live in :mod:`lyapforce.simulation.coremodel` (re-exported here).
+
 The plant is the joint-space model (1) of a chain of revolute and prismatic joints,
 
 .. math::
