@@ -951,6 +951,16 @@ SIX_DOF_RUNS_NOTE = (
 )
 
 
+def _load_core(problem: Problem, robot: Any) -> None:
+    """A 3-joint compiled core loaded here, so that the forked workers inherit it: the C core when
+    it can be built (once per installation, about a second), else numba's kernels when cached on disk."""
+    from lyapforce.simulation import ccore
+    from lyapforce.simulation import fastsim as _fastsim
+
+    if problem.six_dof or not ccore.prepare_for(robot):
+        _fastsim.prepare(0)
+
+
 def _side_by_side(
     sim_problem: Problem, robot: Any, problem: Problem, pb: PlantBounds, made: Design, region: RegionGrid,
     settings: JobSettings, kind: BoundsKind,
@@ -964,13 +974,6 @@ def _side_by_side(
     same whether they ran side by side or one after another.
     """
     from lyapforce.runtime.forkmap import fork_map, fork_workers
-    from lyapforce.simulation import ccore
-    from lyapforce.simulation import fastsim as _fastsim
-
-    # a 3-joint compiled core loaded here, so that the workers inherit it: C when it can be built,
-    # else numba's kernels when cached on disk
-    if problem.six_dof or not ccore.prepare_for(robot):
-        _fastsim.prepare(0)
     from lyapforce.simulation import fastapproach as _fastapproach
 
     _fastapproach.ensure_loaded()  # the envelope's approach runs (compiled once, a few seconds)
@@ -1163,6 +1166,7 @@ def run_job(
         # Stages 5a, 7 and 8 depend on the design and the region only, not on each other: they
         # run side by side in forked processes (one per CPU), each timed on its own.
         bar.stage("main job: simulations, beyond and envelope")
+        _load_core(problem, robot)  # before the timer: a first build is not the stages' time
         t_side = time.perf_counter()
         runs, beyond, envelope, side_timings, side_notes, processes = _side_by_side(
             sim_problem, robot, problem, pb, made, region, settings, pbounds.kind
