@@ -60,9 +60,11 @@ from lyapforce.simulation.coremodel import unsupported_reason as _model_reason
 __all__ = ["CompilerError", "CHUNK", "FLAGS", "is_available", "unavailable_reason", "run_reason", "build",
            "is_built", "prepare_for", "run", "dynamics", "MAX_FILTER"]
 
-#: Compiler flags (measured: ``-O3`` and ``-march=native`` are no faster on this loop, see the
-#: benchmarks; the latter would also tie the cached library to one machine).
-FLAGS: tuple[str, ...] = ("-std=c99", "-O2", "-fPIC", "-shared")
+#: Compiler flags. Measured on the UR5 digital RK4 run: ``-O3`` is within the noise of ``-O2``
+#: (2.1 vs 2.2 µs a sample) and ``-march=native`` no faster (it would also tie the cached library
+#: to one machine). ``-ffp-contract=off``: no fused multiply-adds (clang's default allows them),
+#: so that the C core rounds as the numba core does.
+FLAGS: tuple[str, ...] = ("-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared")
 #: Samples per call into the library (the interrupt latency is one chunk).
 CHUNK = 20_000
 #: The largest filter order of the C structures (``LF_FMAX`` in ``ccore.c``).
