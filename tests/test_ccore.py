@@ -245,6 +245,16 @@ def test_cache_off_builds_into_a_temporary_folder(monkeypatch, tmp_path) -> None
     assert path.parent.name.startswith("lyapforce-ccore-")
 
 
+def test_an_unwritable_cache_folder_builds_into_a_temporary_one(monkeypatch, tmp_path) -> None:
+    blocked = tmp_path / "ro"
+    blocked.mkdir()
+    (blocked / "ccore").write_text("a file where the library folder would go")  # mkdir fails: not writable
+    _fresh(monkeypatch, blocked)
+    monkeypatch.setitem(ccore._TEMP, "dir", None)
+    path = ccore.build(show=False)
+    assert blocked not in path.parents and path.parent.name.startswith("lyapforce-ccore-") and path.is_file()
+
+
 def test_missing_compiler_falls_back_or_is_an_error(monkeypatch, tmp_path, ur5_setup) -> None:
     from lyapforce.errors import SpecError
 

@@ -67,6 +67,8 @@ __all__ = ["CompilerError", "CHUNK", "FLAGS", "is_available", "unavailable_reaso
 FLAGS: tuple[str, ...] = ("-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared")
 #: Samples per call into the library (the interrupt latency is one chunk).
 CHUNK = 20_000
+#: Longest wait for the compiler, s (it takes about a second; a compiler that hangs is an error).
+COMPILE_TIMEOUT_S = 120.0
 #: The largest filter order of the C structures (``LF_FMAX`` in ``ccore.c``).
 MAX_FILTER = 4
 _SOURCE = Path(__file__).resolve().with_name("ccore.c")
@@ -184,6 +186,11 @@ def _folder() -> Path:
     base = cache_dir()
     if base is not None:
         return base / "ccore"
+    return _temp_folder()
+
+
+def _temp_folder() -> Path:
+    """This process's temporary folder for the library (removed at exit)."""
     if _TEMP["dir"] is None or not _TEMP["dir"].is_dir():
         _TEMP["dir"] = Path(tempfile.mkdtemp(prefix="lyapforce-ccore-"))
         atexit.register(shutil.rmtree, _TEMP["dir"], True)
@@ -222,9 +229,11 @@ def _compile(cc: str, source: str, target: Path) -> None:
         src.write_text(source, encoding="utf-8")
         try:
             r = subprocess.run([cc, *FLAGS, "-o", str(tmp), str(src), "-lm"], capture_output=True, text=True,
-                               timeout=600)
+                               timeout=COMPILE_TIMEOUT_S)
         except (OSError, subprocess.SubprocessError) as exc:
-            raise CompilerError(f"the C compiler {cc!r} did not run: {exc}") from None
+            raise CompilerError(f"the C compiler {cc!r} did not run: {exc}"
+                                + (f" (no result after {COMPILE_TIMEOUT_S:g} s)" if isinstance(exc, subprocess.TimeoutExpired)
+                                   else "")) from None
         if r.returncode != 0:
             raise CompilerError(f"the C compiler {cc!r} failed on the simulation core (exit {r.returncode}):\n"
                                 f"{r.stderr.strip()}")
@@ -278,7 +287,11 @@ def build(*, show: bool | None = None) -> Path:
     target = _folder() / f"ccore-{_key(cc, source)}.so"
     lib = _load(target) if target.is_file() else None
     if lib is None:  # not built yet, or damaged: (re)build
-        _with_status(show, lambda: _compile(cc, source, target))
+        try:
+            _with_status(show, lambda: _compile(cc, source, target))
+        except OSError:  # the cache folder cannot be written (read-only home): this process's own
+            target = _temp_folder() / target.name
+            _with_status(show, lambda: _compile(cc, source, target))
         _LIB["builds"] += 1
         lib = _load(target)
         if lib is None:
