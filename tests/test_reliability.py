@@ -729,6 +729,20 @@ class TestCaps:
         with pytest.raises(WorkLimitError, match="days|years"):
             check_simulation(1e9, 1e-3)
 
+    def test_a_refusal_gives_the_time_of_both_loops(self) -> None:
+        """The estimate names the Python loop's time and the compiled core's (the C core runs the
+        default run at hundreds of times real time: one figure at the Python loop's rate alone
+        overstated the wait 40-fold)."""
+        from lyapforce.runtime.limits import COMPILED_STEPS_PER_SECOND, STEPS_PER_SECOND
+
+        with pytest.raises(WorkLimitError) as info:
+            check_simulation(3000.0, 1e-3)
+        text = str(info.value)
+        python_min = 3e6 / STEPS_PER_SECOND / 60
+        compiled_s = 3e6 / COMPILED_STEPS_PER_SECOND
+        assert f"{python_min:.3g} min on one core with the Python loop, at most {compiled_s:.3g} s with the " \
+               "compiled core" in text
+
     def test_caps_are_limits_on_both_sides(self) -> None:
         assert check_simulation(1000.0, 1e-3).steps == 1_000_000  # at the cap: allowed
         with pytest.raises(WorkLimitError):

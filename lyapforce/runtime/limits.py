@@ -56,6 +56,9 @@ MAX_CAMPAIGN_STEPS = 50_000_000
 #: Measured speed of the Python simulation loop on a UR5 (2-core machine), steps per second;
 #: used only for the time estimate in messages.
 STEPS_PER_SECOND = 8_000.0
+#: Measured speed of the compiled cores on the same run, steps per second: the numba core's
+#: (about 100 000; the C core runs 2-4 times faster); used only for the time estimate in messages.
+COMPILED_STEPS_PER_SECOND = 100_000.0
 #: Measured memory of one recorded control sample (traces kept for plots and metrics), bytes.
 BYTES_PER_SAMPLE = 1_600.0
 #: Measured memory of one campaign run kept until the end (its drawn sample, about 0.5 kB,
@@ -84,19 +87,26 @@ class WorkEstimate:
     memory_bytes : float
         Memory of what the work keeps (recorded traces, a campaign's samples and results), bytes.
     seconds : float
-        Wall time on one core, s.
+        Wall time on one core, s (simulations: with the Python loop).
+    compiled_seconds : float, optional
+        Simulations: the wall time on one core with a compiled core, s (at most; None for other work).
     """
 
     steps: int
     runs: int
     memory_bytes: float
     seconds: float
+    compiled_seconds: float | None = None
 
     def describe(self) -> str:
         """The estimate in words (``"about 2e+07 steps, 3.2 GB, 40 min"``)."""
         mem = f"{_size(self.memory_bytes)} in memory, " if self.memory_bytes > 0 else ""
-        return (f"about {self.steps:.3g} integration steps in {self.runs:.3g} run(s), "
-                f"{mem}{_duration(self.seconds)} on one core")
+        if self.compiled_seconds is None:
+            when = f"{_duration(self.seconds)} on one core"
+        else:
+            when = (f"{_duration(self.seconds)} on one core with the Python loop, at most "
+                    f"{_duration(self.compiled_seconds)} with the compiled core")
+        return f"about {self.steps:.3g} integration steps in {self.runs:.3g} run(s), {mem}{when}"
 
 
 def _size(b: float) -> str:
@@ -242,7 +252,8 @@ def check_simulation(duration: float, step: float, *, field: str = "simulation")
         Above the cap, unless :func:`allow_large_work` is active; beyond physical memory always.
     """
     steps = _steps(duration, step)
-    est = WorkEstimate(steps, 1, steps * BYTES_PER_SAMPLE, steps / STEPS_PER_SECOND)
+    est = WorkEstimate(steps, 1, steps * BYTES_PER_SAMPLE, steps / STEPS_PER_SECOND,
+                       steps / COMPILED_STEPS_PER_SECOND)
     _refuse_above_cap(
         steps > MAX_SIMULATION_STEPS,
         field,
@@ -298,7 +309,8 @@ def check_campaign(runs: int, steps_per_run: int, *, field: str = "--runs") -> W
         Above a cap, unless :func:`allow_large_work` is active; beyond physical memory always.
     """
     total = int(runs) * int(steps_per_run)
-    est = WorkEstimate(total, int(runs), int(runs) * BYTES_PER_CAMPAIGN_RUN, total / STEPS_PER_SECOND)
+    est = WorkEstimate(total, int(runs), int(runs) * BYTES_PER_CAMPAIGN_RUN, total / STEPS_PER_SECOND,
+                       total / COMPILED_STEPS_PER_SECOND)
     _refuse_above_cap(
         runs > MAX_CAMPAIGN_RUNS or total > MAX_CAMPAIGN_STEPS,
         field,
