@@ -34,7 +34,8 @@ Rows:
   ``in_contact`` integral, the set-point ramp, a one-sample computation delay), each on the
   compiled core (target >= 50x real time) against the Python loop of the same run (the project
   against itself, labelled so; trajectories within 1e-9);
-* campaign throughput (runs of 5 s UR5, unplanned contact): the default local process pool
+* campaign throughput (100 runs, the campaign's default, of 5 s UR5, unplanned contact; with
+  the C core a run takes about 20 ms, 13 of them the loop): the default local process pool
   of 2 workers (start-up included), target >= 30 runs/s, against the same campaign on a
   Dask LocalCluster of 2 workers measured after the cluster is up (ratio = pool / Dask),
   checking that both give the same runs; the pool's speed-up over the same campaign run
@@ -426,7 +427,7 @@ def rows() -> list[Row]:
 
     from lyapforce.simulation.campaign import run_campaign
 
-    runs = 30
+    runs = 100  # the campaign's default size (a 30-run campaign is half a second: pool start-up weighs)
     run_campaign(problem, GAINS, runs=2, workers=2, duration=0.1, show_progress=False)
     t0 = time.perf_counter()
     pool = run_campaign(problem, GAINS, runs=runs, workers=2, duration=DURATION, show_progress=False)
