@@ -160,6 +160,27 @@ class TestWarningPolicy:
 
 # ------------------------------------------------------------------ 2: interrupts
 class TestInterrupts:
+    def test_a_second_sigint_within_the_window_is_only_noted(self, monkeypatch: pytest.MonkeyPatch) -> None:
+        """Both sides of the window: a repeat within it is noted (no second ``KeyboardInterrupt``
+        inside the first one's clean-up); one after it raises again."""
+        from lyapforce.runtime import interrupt as _int
+
+        clock = [100.0]
+        monkeypatch.setattr(time, "monotonic", lambda: clock[0])
+        with _int.noted():
+            handler = signal.getsignal(signal.SIGINT)
+            with pytest.raises(KeyboardInterrupt):
+                handler(signal.SIGINT, None)
+            clock[0] += 0.999 * _int.REPEAT_WINDOW_S
+            assert handler(signal.SIGINT, None) is None  # noted, not raised
+            assert _int.requested()
+            clock[0] += 0.002 * _int.REPEAT_WINDOW_S  # past the window (from the first)
+            with pytest.raises(KeyboardInterrupt):
+                handler(signal.SIGINT, None)
+        with _int.noted():  # a new block starts afresh: its first SIGINT raises
+            with pytest.raises(KeyboardInterrupt):
+                signal.getsignal(signal.SIGINT)(signal.SIGINT, None)
+
     def test_keyboard_interrupt_is_one_line_and_exit_130(self) -> None:
         def body() -> None:
             raise KeyboardInterrupt

@@ -11,7 +11,8 @@ SIGTERM (``kill PID``, a job scheduler's stop) is handled the same way once the 
 line has called :func:`catch_sigterm`: it raises :class:`Terminated`, a
 ``KeyboardInterrupt``, so every clean-up written for Ctrl-C (ending a pool's workers)
 runs for it too, and the command line ends with exit code 143 (128 + SIGTERM) and one
-line. A second SIGTERM while ending is ignored.
+line. A second SIGTERM while ending is ignored, and so is a second SIGINT within
+:data:`REPEAT_WINDOW_S` of the first.
 """
 
 from __future__ import annotations
@@ -52,8 +53,22 @@ def terminated() -> bool:
     return _TERM.is_set()
 
 
+#: A SIGINT this soon after the first (s) is only noted: the impatient double Ctrl-C. The first
+#: one's ``KeyboardInterrupt`` is already ending the command; a second raised inside its clean-up
+#: (a multiprocessing finaliser run by the garbage collector) printed "Exception ignored in …"
+#: with a traceback. Later ones raise again (a user insisting: the flag is also checked).
+REPEAT_WINDOW_S = 1.0
+_FIRST: list[float] = []
+
+
 def _handler(signum: int, frame: Any) -> None:
+    import time
+
+    now = time.monotonic()
+    if _SEEN.is_set() and _FIRST and now - _FIRST[0] < REPEAT_WINDOW_S:
+        return
     _SEEN.set()
+    _FIRST[:] = [now]
     raise KeyboardInterrupt
 
 
@@ -69,6 +84,7 @@ def noted() -> Iterator[None]:
         yield
         return
     _SEEN.clear()
+    _FIRST.clear()
     old = signal.signal(signal.SIGINT, _handler)
     try:
         yield
