@@ -1122,11 +1122,6 @@ def _run_continuous(
     return rec.finish()
 
 
-def _engine_for(engine: Engine, robot: Robot) -> Engine:
-    """The engine a run uses (see :func:`_choose_engine`)."""
-    return _choose_engine(engine, robot)[0]
-
-
 def _choose_engine(engine: Engine, robot: Robot) -> tuple[Engine, str]:
     """The engine a run uses and its compiled core (``"c"``, ``"numba"`` or ``""``).
 
@@ -1135,41 +1130,40 @@ def _choose_engine(engine: Engine, robot: Robot) -> tuple[Engine, str]:
     run's time); else the numba core, for "auto" only when its kernels are already compiled
     (in this process or numba's disk cache: a short first run does not pay the one-off compile,
     see :func:`lyapforce.simulation.fastsim.prepare`); else the Python loop. A compiler that
-    fails is an error for "compiled" and a warning (then the next engine) for "auto"."""
+    fails is a warning when another engine runs, and for "compiled" without the numba core an
+    error naming both reasons."""
     if engine == Engine.PYTHON:
         return engine, ""
     from lyapforce.simulation import ccore
     from lyapforce.simulation.coremodel import unsupported_reason
 
     reason = unsupported_reason(robot)
-    if reason is None and ccore.run_reason(robot) is None:
-        try:
-            ccore.build()
-            return Engine.COMPILED, "c"
-        except ccore.CompilerError as exc:
-            if engine == Engine.COMPILED and not _numba_covers(robot):
-                raise SpecError("engine", f"{exc}; use engine = 'python' (or 'auto').") from None
-            warnings.warn(f"the C simulation core is not available ({exc}); using the next engine",
-                          RuntimeWarning, stacklevel=3)
     if reason is None:
+        c_why, failed = ccore.run_reason(robot), None
+        if c_why is None:
+            try:
+                ccore.build()
+                return Engine.COMPILED, "c"
+            except ccore.CompilerError as exc:
+                c_why = failed = str(exc)
+        # numba next, imported only now: the C path never loads it
         from lyapforce.simulation.fastsim import is_ready
         from lyapforce.simulation.fastsim import unsupported_reason as numba_reason
 
         numba_why = numba_reason(robot)
         if numba_why is None and (engine == Engine.COMPILED or is_ready()):
-            return Engine.COMPILED, "numba"
-        if numba_why is None or engine != Engine.COMPILED:
-            return Engine.PYTHON, ""
-        reason = f"{numba_why} and {ccore.run_reason(robot)}"
+            chosen = (Engine.COMPILED, "numba")
+        elif engine != Engine.COMPILED:
+            chosen = (Engine.PYTHON, "")
+        else:
+            raise SpecError("engine", f"{numba_why} and {c_why}; use engine = 'python' (or 'auto').")
+        if failed is not None:
+            warnings.warn(f"the C simulation core is not available ({failed}); using the next engine",
+                          RuntimeWarning, stacklevel=3)
+        return chosen
     if engine == Engine.COMPILED:
         raise SpecError("engine", f"{reason}; use engine = 'python' (or 'auto').")
     return Engine.PYTHON, ""
-
-
-def _numba_covers(robot: Robot) -> bool:
-    from lyapforce.simulation.fastsim import unsupported_reason
-
-    return unsupported_reason(robot) is None
 
 
 def _run_compiled(
@@ -1180,7 +1174,7 @@ def _run_compiled(
 ) -> RunRecord:
     """The loop of :func:`_run_digital` (T > 0) or :func:`_run_continuous`, compiled: the same
     sensor chain, integral variant, computation delay and set-point ramp, on the C core
-    (``core="c"``; a sensor chain beyond its fixed sizes runs on numba) or the numba core."""
+    (``core="c"``) or the numba core."""
     from lyapforce.simulation import coremodel
 
     model = coremodel.export_model(robot)
