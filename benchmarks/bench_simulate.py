@@ -32,8 +32,11 @@ Rows:
 * the whole 6-joint UR5 in contact (``examples/ur5_6dof.toml``), 5 s: continuous RK4 at 1 ms, and
   the digital loop as the hardware has it (T = 1 ms, a second-order digital force filter, the
   ``in_contact`` integral, the set-point ramp, a one-sample computation delay), each on the
-  compiled core (target >= 50x real time) against the Python loop of the same run (the project
-  against itself, labelled so; trajectories within 1e-9);
+  engine a user gets (the C core, :func:`lyapforce.simulation.ccore.run6`, when a compiler
+  exists; target >= 50x real time), with the numba core (:mod:`lyapforce.simulation.fastsim6`)
+  on the same run as a same-project row (trajectories within 1e-12 of the C core's), against
+  the Python loop of the same run (the project against itself, labelled so; trajectories
+  within 1e-9);
 * campaign throughput (100 runs, the campaign's default, of 5 s UR5, unplanned contact; with
   the C core a run takes about 20 ms, 13 of them the loop): the default local process pool
   of 2 workers (start-up included), target >= 30 runs/s, against the same campaign on a
@@ -272,19 +275,20 @@ def _c_build_times() -> tuple[float, float]:
 
 
 class _NumbaOnly:
-    """Within it, engine "compiled" runs the numba core (the C core set aside)."""
+    """Within it, engine "compiled" runs the numba core (the C core set aside, 3 and 6 joints)."""
 
     def __enter__(self):
         from lyapforce.simulation import ccore
 
-        self._saved = ccore.run_reason
+        self._saved = ccore.run_reason, ccore.run6_reason
         ccore.run_reason = lambda robot: "set aside by the benchmark"
+        ccore.run6_reason = lambda arm: "set aside by the benchmark"
         return self
 
     def __exit__(self, *exc):
         from lyapforce.simulation import ccore
 
-        ccore.run_reason = self._saved
+        ccore.run_reason, ccore.run6_reason = self._saved
 
 
 def _max_rel(a, b) -> float:
@@ -458,11 +462,34 @@ def rows() -> list[Row]:
     return out
 
 
+def _runs6(run, keys: tuple[str, ...]) -> tuple[object, str, list[Row]]:
+    """A 6-joint run (``run(engine, duration)``) on the engine a user gets, best of 5 by the loop's
+    wall time, its core's name, and, when that core is the C one, the same-project row of the
+    numba core on the same run (best of 5; trajectories ``keys`` within 1e-12 of the C core's)."""
+    run("compiled", 0.01)  # build (C) or load the kernel before timing
+    res_c = min((run("compiled") for _ in range(5)), key=lambda r: r.summary.wall_time)
+    core = {"c": "compiled core in C", "numba": "compiled core in numba"}[res_c.summary.core]
+    if res_c.summary.core != "c":
+        return res_c, core, []
+    with _NumbaOnly():
+        run("compiled", 0.01)  # numba's kernel loaded (or compiled) before timing
+        res_nb = min((run("compiled") for _ in range(5)), key=lambda r: r.summary.wall_time)
+    assert res_nb.summary.core == "numba"
+    err = max(float(np.max(np.abs(getattr(res_nb, k) - getattr(res_c, k))))
+              / max(float(np.max(np.abs(getattr(res_nb, k)))), 1e-300) for k in keys)
+    wall_c, wall_nb = res_c.summary.wall_time, res_nb.summary.wall_time
+    return res_c, core, [Row(
+        "  same project: the compiled core in numba, same run", DURATION / wall_nb, "x real time",
+        target="trajectories within 1e-12", met=err <= 1e-12, ratio=wall_nb / wall_c, self_peer=True,
+        note=(f"ratio = numba wall / C ({wall_nb * 1e3:.0f} ms / {wall_c * 1e3:.0f} ms, best of 5 each); "
+              f"max |numba - C| / max|numba| = {err:.1e}"))]
+
+
 def _rows_6dof() -> list[Row]:
     """The whole 6-joint UR5 (examples/ur5_6dof.toml) in contact, 5 s continuous RK4 at 1 ms:
-    the compiled core (:mod:`lyapforce.simulation.fastsim6`) against the Python loop of
-    :mod:`lyapforce.simulation.arm6` (the project against itself, labelled so), whose kept
-    trajectories must agree to 1e-9."""
+    the engine a user gets (the C core when a compiler exists), the numba core on the same run
+    (same project), and the Python loop of :mod:`lyapforce.simulation.arm6` (the project against
+    itself, labelled so), whose kept trajectories must agree to 1e-9."""
     from pathlib import Path
 
     from lyapforce.plant.operational import load_arm6
@@ -481,9 +508,7 @@ def _rows_6dof() -> list[Row]:
         return simulate_arm6(problem, gains, arm=arm, branch=branch, duration=duration, engine=engine,
                              record_every=10)
 
-    run("compiled", 0.01)  # compile or load the kernel before timing
-    runs = [run("compiled") for _ in range(5)]
-    res_c = min(runs, key=lambda r: r.summary.wall_time)
+    res_c, core, numba_rows = _runs6(run, ("q", "x", "f"))
     wall_c = res_c.summary.wall_time
     _best(lambda: run("compiled"), repeat=1)
     cpu_c = _LAST_CPU[0]  # the whole call, set-up included
@@ -495,10 +520,12 @@ def _rows_6dof() -> list[Row]:
               / max(float(np.max(np.abs(getattr(res_py, k)))), 1e-300) for k in ("q", "x", "f"))
     rtf_py = 1.0 / wall_py
     return [
-        Row("simulate 6-joint UR5 contact 5 s, x = (p, L phi), continuous RK4 h=1 ms, compiled core", rtf,
+        Row(f"simulate 6-joint UR5 contact 5 s, x = (p, L phi), continuous RK4 h=1 ms, {core}", rtf,
             "x real time", target=">= 50x", met=rtf >= 50.0,
             note=(f"the loop's wall {wall_c * 1e3:.0f} ms (best of 5; the whole call with IK and set-up "
-                  f"{cpu_c * 1e3:.0f} ms CPU); |x_end - x_inf| = {res_c.summary.distance_to_equilibrium:.1e} m")),
+                  f"{cpu_c * 1e3:.0f} ms CPU); |x_end - x_inf| = {res_c.summary.distance_to_equilibrium:.1e} m; "
+                  f"1-min load {os.getloadavg()[0]:.1f}")),
+        *numba_rows,
         Row("  peer: the Python loop of arm6 around Pinocchio (project vs itself)", rtf_py, "x real time",
             target=f"trajectories within {TRAJ_RTOL:g}", met=err <= TRAJ_RTOL, ratio=rtf / rtf_py, self_peer=True,
             note=(f"1 s of the same run (loop {wall_py * 1e3:.0f} ms); ratio = real-time factors compiled / Python; "
@@ -510,8 +537,9 @@ def _rows_6dof() -> list[Row]:
 def _rows_6dof_digital() -> list[Row]:
     """The 6-joint UR5's digital loop as the hardware has it, 5 s at T = 1 ms (substeps 1): a
     50 Hz second-order digital force filter, the ``in_contact`` integral, the set-point ramp
-    (0.05 m/s, a straight line in x = (p, L·φ)) and a one-sample computation delay, on the
-    compiled core (``fastsim6._digital6``) against the Python loop of :mod:`lyapforce.simulation.arm6`
+    (0.05 m/s, a straight line in x = (p, L·φ)) and a one-sample computation delay, on the engine
+    a user gets (the C core's digital loop when a compiler exists), the numba core's
+    (``fastsim6._digital6``, same project) and the Python loop of :mod:`lyapforce.simulation.arm6`
     (the project against itself, labelled so), whose kept trajectories and samples must agree to 1e-9."""
     import tomllib
     from pathlib import Path
@@ -535,23 +563,23 @@ def _rows_6dof_digital() -> list[Row]:
         return simulate_arm6(problem, gains, arm=arm, branch=branch, duration=duration, sample_period=T,
                              engine=engine, record_every=10)
 
-    run("compiled", 0.01)  # compile or load the digital kernel before timing
-    res_c = min((run("compiled") for _ in range(5)), key=lambda r: r.summary.wall_time)
+    keys = ("q", "x", "f", "f_measured", "force_integral", "x_d")
+    res_c, core, numba_rows = _runs6(run, keys)
     wall_c = res_c.summary.wall_time
     rtf = DURATION / wall_c
     res_py = run("python", 1.0)
     short_c = run("compiled", 1.0)
-    keys = ("q", "x", "f", "f_measured", "force_integral", "x_d")
     err = max(float(np.max(np.abs(getattr(res_py, k) - getattr(short_c, k))))
               / max(float(np.max(np.abs(getattr(res_py, k)))), 1e-300) for k in keys)
     rtf_py = 1.0 / res_py.summary.wall_time
     m = res_c.summary.metrics
     return [
         Row("simulate 6-joint UR5 contact 5 s, digital T=1 ms (2nd-order filter, in_contact, ramp, "
-            "computation delay 1), compiled core", rtf, "x real time", target=">= 50x", met=rtf >= 50.0,
+            f"computation delay 1), {core}", rtf, "x real time", target=">= 50x", met=rtf >= 50.0,
             note=(f"the loop's wall {wall_c * 1e3:.0f} ms (best of 5); |x_end - x_inf| = "
                   f"{res_c.summary.distance_to_equilibrium:.1e} m; peak force {m.peak_force:.1f} N; "
                   f"1-min load {os.getloadavg()[0]:.1f}")),
+        *numba_rows,
         Row("  peer: the Python loop of arm6, same digital loop (project vs itself)", rtf_py, "x real time",
             target=f"trajectories within {TRAJ_RTOL:g}", met=err <= TRAJ_RTOL, ratio=rtf / rtf_py, self_peer=True,
             note=(f"1 s of the same run (loop {res_py.summary.wall_time * 1e3:.0f} ms); ratio = real-time factors "

@@ -99,8 +99,9 @@ def test_diverging_gains_stop_both_loops_at_the_same_step(problem, arm):
 
 def test_engine_is_named_and_checked(problem, arm):
     assert simulate_arm6(problem, GAINS, arm=arm, duration=0.01, engine="python").summary.engine == "python"
-    assert simulate_arm6(problem, GAINS, arm=arm, duration=0.01, engine="compiled").summary.engine == "compiled"
-    assert fastsim6.is_ready6()
+    compiled = simulate_arm6(problem, GAINS, arm=arm, duration=0.01, engine="compiled").summary
+    assert compiled.engine == "compiled" and compiled.core in ("c", "numba")
+    assert compiled.core == "c" or fastsim6.is_ready6()  # the C core first (tests/test_ccore6.py)
     with pytest.raises(SpecError, match="engine"):
         simulate_arm6(problem, GAINS, arm=arm, duration=0.01, engine="numba")
     with pytest.raises(SpecError, match="record_every"):

@@ -171,18 +171,24 @@ def test_compiled_filtered_delayed_late_loop_reaches_the_6d_equilibrium(arm, sen
 
 
 def test_auto_picks_the_compiled_digital_loop_once_its_kernel_is_ready(arm, monkeypatch):
+    # the numba core's choice: the C core, which "auto" runs first when a compiler exists
+    # (tests/test_ccore6.py), set aside
+    from lyapforce.simulation import ccore
+
+    monkeypatch.setattr(ccore, "run6_reason", lambda arm: "set aside by the test")
     p = _problem(sensor={"cutoff_hz": 50.0, "delay_samples": 1},
                  controller={"integral": "in_contact", "approach_speed_limit": 0.1, "computation_delay": 1})
     kw = dict(arm=arm, branch=BRANCH, duration=0.01, sample_period=T)
-    simulate_arm6(p, FAST, engine="compiled", **kw)
+    assert simulate_arm6(p, FAST, engine="compiled", **kw).summary.core == "numba"
     assert fastsim6.is_ready6(True)
     assert simulate_arm6(p, FAST, **kw).summary.engine == "compiled"  # auto
     # not ready: a short run takes the Python loop, a long one compiles (COMPILE_WORTH_STEPS6)
     monkeypatch.setattr(fastsim6, "is_ready6", lambda digital=False: False)
     assert simulate_arm6(p, FAST, **kw).summary.engine == "python"
-    assert arm6_module._engine6(Engine.AUTO, arm, fastsim6.COMPILE_WORTH_STEPS6 - 1, True) == Engine.PYTHON
-    assert arm6_module._engine6(Engine.AUTO, arm, fastsim6.COMPILE_WORTH_STEPS6, True) == Engine.COMPILED
-    assert arm6_module._engine6(Engine.PYTHON, arm, fastsim6.COMPILE_WORTH_STEPS6, True) == Engine.PYTHON
+    steps = fastsim6.COMPILE_WORTH_STEPS6
+    assert arm6_module._engine6(Engine.AUTO, arm, steps - 1, True) == (Engine.PYTHON, "")
+    assert arm6_module._engine6(Engine.AUTO, arm, steps, True) == (Engine.COMPILED, "numba")
+    assert arm6_module._engine6(Engine.PYTHON, arm, steps, True) == (Engine.PYTHON, "")
 
 
 def test_what_the_compiled_core_still_lacks_is_refused_by_name(arm):

@@ -437,7 +437,9 @@ def law_sources(d: Derivation) -> list[tuple[str, str, tuple[str, ...], str, str
 
 #: The laws of the C simulation core (``lyapforce/simulation/ccore.c``): key of :data:`LAW_TABLE`
 #: -> the C function printed for it (:func:`core_c_source`).
-CORE_C_LAWS: dict[str, str] = {"paper": "lf_law_paper", "full": "lf_law_full", "integral": "lf_law_integral"}
+#: ``component`` (u_i of (16)) is the 6-joint core's law (``ccore6.c``), as it is the numba one's.
+CORE_C_LAWS: dict[str, str] = {"paper": "lf_law_paper", "full": "lf_law_full", "integral": "lf_law_integral",
+                               "component": "lf_law_component"}
 
 
 class _CorePrinter(C99CodePrinter):
@@ -465,7 +467,8 @@ def core_c_source(d: Derivation) -> str:
     :func:`law_sources` (the same call, so the same subexpressions and order of terms as the
     Python functions the numba core compiles: both cores compute the same floating-point
     operations). Vectors are ``const double v[3]``, ``J`` and ``B_Q`` ``const double M[3][3]``
-    (``M[i][j]``); a torque law writes ``out[3]``; the integral update is one component.
+    (``M[i][j]``); a torque law writes ``out[3]``; the integral update and ``u_i`` of (16) (the
+    6-joint core's law, on each of the six components) are one component.
 
     Parameters
     ----------

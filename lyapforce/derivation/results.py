@@ -87,7 +87,7 @@ def control_laws() -> ControlLaws:
 
 @functools.lru_cache(maxsize=1)
 def c_core_laws() -> str:
-    """The C99 text of the laws (16), (9)+(11) and the integral update for the C simulation core.
+    """The C99 text of the laws (16), (9)+(11), the integral update and u_i of (16) for the C simulation core.
 
     From the shipped module when current (no sympy), otherwise printed from a fresh derivation
     (:func:`lyapforce.derivation.codegen.core_c_source`).
@@ -95,7 +95,8 @@ def c_core_laws() -> str:
     Returns
     -------
     str
-        Cached; the functions ``lf_law_paper``, ``lf_law_full`` and ``lf_law_integral``.
+        Cached; the functions ``lf_law_paper``, ``lf_law_full``, ``lf_law_integral`` and
+        ``lf_law_component`` (the 6-joint core's law, one component).
     """
     status, mod = cached_shipped()
     if status.usable and mod is not None and hasattr(mod, "C_CORE_LAWS"):

@@ -42,10 +42,12 @@ components of ``f`` are zero). With ``controller.approach_speed_limit`` the set 
 from the start's x to x_d on a straight line in x = (p, L·φ) at that speed (the orientation
 part included), as the exported controller does. Sensor noise is not modelled at m = 6.
 
-The compiled core :mod:`lyapforce.simulation.fastsim6` (``engine``) runs the continuous-time
-loop and the whole digital loop above (sensor chain, integral variants, ramp, computation
-delay) under the law (16); full compensation runs here only (``engine = "compiled"`` is
-refused, naming it). This Python loop is its reference.
+The compiled cores (``engine``) run the continuous-time loop and the whole digital loop above
+(sensor chain, integral variants, ramp, computation delay) under the law (16): the C core
+(:func:`lyapforce.simulation.ccore.run6`, built with the system compiler on first use) when a
+C compiler exists, else the numba core :mod:`lyapforce.simulation.fastsim6` (the same loops,
+the same floating-point operations); full compensation runs here only (``engine =
+"compiled"`` is refused, naming it). This Python loop is their reference.
 """
 
 from __future__ import annotations
@@ -64,7 +66,7 @@ from lyapforce.errors import LyapforceError, SimulationError, SpecError
 from lyapforce.plant.operational import Arm6, load_arm6
 from lyapforce.runtime.options import member, merged_options
 from lyapforce.simulation.digital import ContactPlant, SampleController, analog_period
-from lyapforce.simulation.simulate import RunEnd, SimulationMetrics, _Setup, run_metrics
+from lyapforce.simulation.simulate import RunEnd, SimulationMetrics, _pick_core, _Setup, run_metrics
 from lyapforce.spec import (
     ControllerSpec,
     Gains,
@@ -192,7 +194,7 @@ class Arm6Summary:
     coordinates : dict
         The convention, L, R₀ and the rotational stiffness k_P·L² (N·m/rad).
     engine : str
-        ``"compiled"`` (:mod:`lyapforce.simulation.fastsim6`) or ``"python"``: which loop ran.
+        ``"compiled"`` (a compiled core) or ``"python"``: which loop ran.
     normal, point : list of float
         The plane: its normal n_p and a point x0 of it, m.
     desired_mass : float, optional
@@ -201,6 +203,10 @@ class Arm6Summary:
         A digital run's loop (:meth:`lyapforce.analysis.digital_loop.DigitalLoop.document`: T,
         the sensor chain, the integral variant, the computation delay, in words too); None in
         continuous time.
+    core : str
+        Which compiled core ran: ``"c"`` (:func:`lyapforce.simulation.ccore.run6`), ``"numba"``
+        (:mod:`lyapforce.simulation.fastsim6`), or ``""`` for the Python loop (as a 3-coordinate
+        run's ``summary.core``).
     metrics : SimulationMetrics, optional
         The outcomes the 3-coordinate runs report (:func:`lyapforce.simulation.simulate.run_metrics`
         on the kept samples): force error, overshoot, settling, peak force, contact losses, and
@@ -234,6 +240,7 @@ class Arm6Summary:
     real_time_factor: float
     coordinates: dict[str, Any] = field(default_factory=dict)
     engine: Engine = Engine.PYTHON
+    core: str = ""
     normal: list[float] = field(default_factory=list)
     point: list[float] = field(default_factory=list)
     metrics: SimulationMetrics | None = None
@@ -317,13 +324,16 @@ class Arm6RunOptions:
         m_d of full compensation, kg (default: the largest eigenvalue of B(x) at the start, as
         the 3-coordinate simulation).
     engine : Engine
-        ``compiled``: the numba loop of :mod:`lyapforce.simulation.fastsim6` (compiled on first
-        use, then cached on disk, a kernel for continuous time and one for the digital loop;
-        the law (16) only);
-        ``python``: the reference loop here; ``auto``: compiled when the loop is one the compiled
-        core runs and its kernel (continuous or digital) is already compiled or cached, or the
-        run is long enough to repay the compile
+        ``compiled``: a compiled core, the law (16) only: the C core
+        (:func:`lyapforce.simulation.ccore.run6`) when a C compiler exists (built on first use,
+        about a second, then cached), else the numba loop of
+        :mod:`lyapforce.simulation.fastsim6` (compiled on first use, then cached on disk, a
+        kernel for continuous time and one for the digital loop);
+        ``python``: the reference loop here; ``auto``: the C core when a compiler exists, else
+        the numba core when its kernel (continuous or digital) is already compiled or cached, or
+        the run is long enough to repay the compile
         (:data:`lyapforce.simulation.fastsim6.COMPILE_WORTH_STEPS6` steps), else the Python loop.
+        ``summary.core`` says which compiled core ran.
     sensor : SensorSpec, optional
         The force sensor of a digital run (filter, delay; default the problem's ``[sensor]``).
         Noise is not modelled at m = 6 (refused).
@@ -426,8 +436,8 @@ def simulate_arm6(
     if beyond and _opts.engine == Engine.COMPILED:
         raise SpecError("engine", f"the compiled 6-joint core does not model {', '.join(beyond)}: use engine = "
                         "'python' (or 'auto', which picks the Python loop for it).")
-    engine = (Engine.PYTHON if _opts.controller == Controller.FULL or beyond
-              else _engine6(_opts.engine, arm, n_steps, digital))
+    engine, core = ((Engine.PYTHON, "") if _opts.controller == Controller.FULL or beyond
+                    else _engine6(_opts.engine, arm, n_steps, digital))
     L = arm.L
     c = {
         "convention": "x = (p, L·φ), R = exp([φ]×) R₀",
@@ -439,7 +449,7 @@ def simulate_arm6(
     common = dict(robot=arm.name, branch=str(branch), scenario=_opts.scenario, controller=_opts.controller, integrator="rk4",
                   stiffness=task.k, sample_period=float(_opts.sample_period), step=h, x_inf=task.x_inf.tolist(),
                   f_inf=task.f_inf.tolist(), phi_d=task.phi_d.tolist(), coordinates=c, engine=engine,
-                  normal=task.n_p.tolist(), point=task.x0p.tolist())
+                  core=core, normal=task.n_p.tolist(), point=task.x0p.tolist())
     timing = dict(h=h, steps=n_steps, substeps=_opts.substeps, digital=digital, record_every=_opts.record_every)
     if digital:
         from lyapforce.analysis.digital_loop import DigitalLoop
@@ -452,18 +462,15 @@ def simulate_arm6(
                                f_dn=float(problem.task.force))
     lyapunov = _lyapunov6(arm, gains, _opts.rho, task, _opts.controller, digital)
     if engine == Engine.COMPILED:
-        from lyapforce.simulation import fastsim6
+        from lyapforce.simulation.coremodel import Run6, chain_model
 
         setup = task.setup
-        model = fastsim6.arm6_model(arm)
-        run = fastsim6.Run6(
+        model = chain_model(arm.model, arm.frame_id, arm.name)
+        run = Run6(
             q0=task.q0, x_d=task.x_d, f_d=task.f_d, n=task.n_p, x0=task.x0p, k=task.k, R0=arm.R0, L=L,
             gains=gains, sample=ctl, ramp_from=None if setup is None else setup.ramp_from,
             ramp_speed=None if setup is None else setup.ramp_speed, **timing)
-        fastsim6.ensure_loaded6(model, run)  # the kernel's load from numba's cache is not the run's time
-        t0 = time.perf_counter()
-        r6 = fastsim6.run6(model, run)
-        wall = time.perf_counter() - t0
+        r6, wall = _run_compiled6(core, model, run)
         samples = None
         if digital:
             samples = {"t": r6.t_samples, "f_measured": r6.f_measured, "force_integral": r6.force_integral,
@@ -735,8 +742,9 @@ def _python_loop6(arm: Arm6, gains: Gains, task: _Task6, common: dict[str, Any],
 
 
 def prepare6(problem: Problem, gains: Gains, arm: Arm6, steps: int, branch: str | None = None) -> bool:
-    """Load the compiled 6-joint core into this process (forked workers inherit it), compiling it
-    first when ``steps`` of 6-joint runs to come repay the compile.
+    """Load the compiled 6-joint core into this process (forked workers inherit it): the C core
+    (built on first use, about a second) when a compiler exists, else the numba kernel, compiled
+    first when ``steps`` of 6-joint runs to come repay its compile.
 
     Parameters
     ----------
@@ -750,18 +758,29 @@ def prepare6(problem: Problem, gains: Gains, arm: Arm6, steps: int, branch: str 
     Returns
     -------
     bool
-        Whether the kernel of the problem's loop (continuous, or digital when
-        ``simulation.sample_period > 0``) is loaded (``engine="auto"`` will use it); False, with
-        nothing compiled, when the problem's digital loop has more than the core runs
-        (:func:`compiled_core_lacks6`).
+        Whether a compiled core of the problem's loop is loaded (the C library, or the numba
+        kernel of the continuous loop, or of the digital one when ``simulation.sample_period >
+        0``: ``engine="auto"`` will use it); False, with nothing compiled, when the problem's
+        digital loop has more than the cores run (:func:`compiled_core_lacks6`).
     """
-    from lyapforce.simulation import fastsim6
+    from lyapforce.simulation import ccore
+    from lyapforce.simulation.coremodel import chain_reason
 
-    if fastsim6.unsupported_reason6(arm) is not None:
+    if chain_reason(arm.model) is not None:
         return False
     T = float(problem.simulation.sample_period)
     if T > 0 and compiled_core_lacks6(problem.sensor, problem.controller):
         return False  # the problem's digital loop runs in the Python loop: nothing to compile for it
+    if ccore.run6_reason(arm) is None:
+        try:
+            ccore.build()
+            return True
+        except ccore.CompilerError:
+            pass  # the numba core next (the runs warn that the C core is not available)
+    from lyapforce.simulation import fastsim6
+
+    if fastsim6.unsupported_reason6(arm) is not None:
+        return False
     if not (fastsim6.is_ready6(T > 0) or int(steps) >= fastsim6.COMPILE_WORTH_STEPS6):
         return False
     # one step (one sample of a digital loop, any sensor chain and variant: the kernel is the same
@@ -775,21 +794,42 @@ def prepare6(problem: Problem, gains: Gains, arm: Arm6, steps: int, branch: str 
     return True
 
 
-def _engine6(engine: Engine, arm: Arm6, steps: int, digital: bool = False) -> Engine:
-    """The loop a 6-DOF run uses (see :class:`Arm6RunOptions`); ``digital``: the run's kernel is
-    the digital loop's (T > 0), which is compiled and cached apart from the continuous one."""
+def _engine6(engine: Engine, arm: Arm6, steps: int, digital: bool = False) -> tuple[Engine, str]:
+    """The loop a 6-DOF run uses and its compiled core (``"c"``, ``"numba"`` or ``""``, see
+    :class:`Arm6RunOptions`), chosen as a 3-coordinate run's
+    (:func:`lyapforce.simulation.simulate._pick_core`): the C core when a compiler exists, then
+    the numba core (for "auto" when its kernel is ready or ``steps`` repay its compile;
+    ``digital``: the run's kernel is the digital loop's, compiled and cached apart from the
+    continuous one), then the Python loop."""
+    if engine == Engine.PYTHON:
+        return Engine.PYTHON, ""
+    from lyapforce.simulation import ccore
+    from lyapforce.simulation.coremodel import chain_reason
+
+    def numba() -> tuple[str | None, bool]:  # imported only now: the C path never loads numba
+        from lyapforce.simulation import fastsim6
+
+        ready = fastsim6.is_ready6(digital) or steps >= fastsim6.COMPILE_WORTH_STEPS6
+        return fastsim6.unsupported_reason6(arm), ready
+
+    reason = chain_reason(arm.model)
+    return _pick_core(engine, reason, ccore.run6_reason(arm) if reason is None else None, numba)
+
+
+def _run_compiled6(core: str, model: Any, run: Any) -> tuple[Any, float]:
+    """A 6-joint run on the compiled ``core`` (``"c"`` or ``"numba"``): its record and the loop's
+    wall time (the numba kernel's load from its cache is not the run's time)."""
+    if core == "c":
+        from lyapforce.simulation import ccore
+
+        t0 = time.perf_counter()
+        return ccore.run6(model, run), time.perf_counter() - t0
     from lyapforce.simulation import fastsim6
 
-    if engine == Engine.PYTHON:
-        return Engine.PYTHON
-    reason = fastsim6.unsupported_reason6(arm)
-    if reason is not None:
-        if engine == Engine.COMPILED:
-            raise SpecError("engine", f"{reason}; use engine = 'python' (or 'auto').")
-        return Engine.PYTHON
-    if engine == Engine.COMPILED or fastsim6.is_ready6(digital) or steps >= fastsim6.COMPILE_WORTH_STEPS6:
-        return Engine.COMPILED
-    return Engine.PYTHON
+    fastsim6.ensure_loaded6(model, run)
+    t0 = time.perf_counter()
+    r6 = fastsim6.run6(model, run)
+    return r6, time.perf_counter() - t0
 
 
 @dataclass(frozen=True, eq=False)

@@ -632,7 +632,7 @@ def run_campaign6(
         raise SpecError("branch", f"unknown IK branch {o.branch!r}; choose one of {', '.join(arm.branch_names)}.")
     from lyapforce.plant.bounds import coordinates_document, six_dof_text
 
-    line = six_dof_text(coordinates_document(arm, problem.pose_box()), float(gains.kp))
+    line = six_dof_text(coordinates_document(arm, problem.pose_box()), float(gains.kp), float(gains.kd))
     samples = sample_campaign6(problem, o.runs, uncertainty=unc, seed=o.seed)
     t0 = time.perf_counter()
     plan = RunPlan(run=run_sample6, prepare=_prepare6,

@@ -10,31 +10,16 @@
  * operations, so that the two cores agree to rounding (tests/test_ccore.py). The chain has
  * LF_N = 3 joints; the outputs are the caller's arrays; a run goes in chunks of samples
  * (lf_digital / lf_continuous return after i_end), its state kept in lf_state between calls.
+ *
+ * The part between @chain-begin and @chain-end (the chain's model, work arrays, dynamics, linear
+ * solver and the held plant steps _accel_force, _rk4_hold, _analog_hold) is written in LF_N: ccore.py compiles it a second time at LF_N = 6, its names
+ * lf6_*, for the 6-joint loops of ccore6.c (one text of the chain for both).
  */
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
 
-#define LF_N 3
 #define LF_FMAX 4   /* the largest filter order (state rows) */
-
-typedef struct {
-    int64_t ints[LF_N][3];      /* parent, joint kind (0 revolute, 1 prismatic), velocity index */
-    int64_t anc[LF_N][LF_N];
-    double axis[LF_N][3];
-    double rot[LF_N][3][3];
-    double trans[LF_N][3];
-    double mass[LF_N];
-    double com[LF_N][3];
-    double inertia[LF_N][3][3];
-    double armature[LF_N];
-    double frame[4];
-    double grav[3];
-    double masses[3];
-    double weights[3][3];
-    double center[3];
-    int64_t kind;               /* 0 chain, 1 point model */
-} lf_model;
 
 typedef struct {
     double q0[3], qd0[3], integral0[3], xd0[3], xd1[3];
@@ -65,18 +50,6 @@ typedef struct {
     double *line;               /* the delay line, max(delay, 1) rows of 3 (the caller's array) */
     double Xd[LF_FMAX][3], Xa[LF_FMAX][3];
 } lf_state;
-
-/* the work arrays of _chain (fastsim._workspace), rows 0 the base */
-typedef struct {
-    double R[LF_N + 1][3][3], p[LF_N + 1][3], z[LF_N][3], w[LF_N + 1][3], wd[LF_N + 1][3], acc[LF_N + 1][3];
-    double c[LF_N][3], Iw[LF_N][3][3], RS[3][3], X[3][3], r[3], f[LF_N][3], mom[LF_N][3];
-    double Jv[3][LF_N], Jw[3][LF_N], IJw[3][LF_N];
-} lf_ws;
-
-/* what _dyn returns */
-typedef struct {
-    double x[3], J[3][3], jdqd[3], M[3][3], b[3], g[3];
-} lf_dyn;
 
 static double lf_dot3(const double *a, const double *b)
 {
@@ -109,10 +82,90 @@ static void lf_mtv(const double A[3][3], const double *v, double *out)
     }
 }
 
-/* _solve_in: M^{-1} x in place, Gaussian elimination with partial pivoting */
-static void lf_solve_in(double M[3][3], double *x)
+static void lf_rotation(const double *a, double angle, double R[3][3])
 {
-    const int n = 3;
+    double c = cos(angle), s = sin(angle);
+    double v = 1.0 - c;
+    R[0][0] = c + a[0] * a[0] * v;
+    R[1][1] = c + a[1] * a[1] * v;
+    R[2][2] = c + a[2] * a[2] * v;
+    R[0][1] = a[0] * a[1] * v - a[2] * s;
+    R[1][0] = a[0] * a[1] * v + a[2] * s;
+    R[0][2] = a[0] * a[2] * v + a[1] * s;
+    R[2][0] = a[0] * a[2] * v - a[1] * s;
+    R[1][2] = a[1] * a[2] * v - a[0] * s;
+    R[2][1] = a[1] * a[2] * v + a[0] * s;
+}
+
+static void lf_rigid(double *out, const double *a0, const double *wd, const double *w, const double *r)
+{
+    double c0 = w[1] * r[2] - w[2] * r[1];
+    double c1 = w[2] * r[0] - w[0] * r[2];
+    double c2 = w[0] * r[1] - w[1] * r[0];
+    out[0] = a0[0] + wd[1] * r[2] - wd[2] * r[1] + w[1] * c2 - w[2] * c1;
+    out[1] = a0[1] + wd[2] * r[0] - wd[0] * r[2] + w[2] * c0 - w[0] * c2;
+    out[2] = a0[2] + wd[0] * r[1] - wd[1] * r[0] + w[0] * c1 - w[1] * c0;
+}
+
+/* _affine_columns: A X + b f^T */
+static void lf_affine_columns(const double A[LF_FMAX][LF_FMAX], const double *bf, const double X[LF_FMAX][3],
+                              const double *f, int na, double out[LF_FMAX][3])
+{
+    for (int r = 0; r < na; r++)
+        for (int c = 0; c < 3; c++) {
+            double s = 0.0;
+            for (int j = 0; j < na; j++)
+                s += A[r][j] * X[j][c];
+            out[r][c] = s + bf[r] * f[c];
+        }
+}
+
+static void lf_row_times(const double *c, const double X[LF_FMAX][3], int nr, double *out)
+{
+    out[0] = out[1] = out[2] = 0.0;
+    for (int j = 0; j < nr; j++)
+        for (int i = 0; i < 3; i++)
+            out[i] += c[j] * X[j][i];
+}
+
+#define LF_N 3
+/* @chain-begin: the chain at LF_N joints: its model, work arrays, dynamics, solver and the held
+ * plant steps. ccore.py builds this part a second time at LF_N = 6 (names lf6_*) for the 6-joint
+ * loops of ccore6.c. */
+typedef struct {
+    int64_t ints[LF_N][3];      /* parent, joint kind (0 revolute, 1 prismatic), velocity index */
+    int64_t anc[LF_N][LF_N];
+    double axis[LF_N][3];
+    double rot[LF_N][3][3];
+    double trans[LF_N][3];
+    double mass[LF_N];
+    double com[LF_N][3];
+    double inertia[LF_N][3][3];
+    double armature[LF_N];
+    double frame[4];
+    double grav[3];
+    double masses[3];
+    double weights[3][3];
+    double center[3];
+    int64_t kind;               /* 0 chain, 1 point model */
+} lf_model;
+
+/* the work arrays of _chain (fastsim._workspace), rows 0 the base */
+typedef struct {
+    double R[LF_N + 1][3][3], p[LF_N + 1][3], z[LF_N][3], w[LF_N + 1][3], wd[LF_N + 1][3], acc[LF_N + 1][3];
+    double c[LF_N][3], Iw[LF_N][3][3], RS[3][3], X[3][3], r[3], f[LF_N][3], mom[LF_N][3];
+    double Jv[3][LF_N], Jw[3][LF_N], IJw[3][LF_N];
+} lf_ws;
+
+/* what _dyn returns */
+typedef struct {
+    double x[3], J[3][LF_N], jdqd[3], M[LF_N][LF_N], b[LF_N], g[LF_N];
+} lf_dyn;
+
+/* _solve_in: M^{-1} x in place, Gaussian elimination with partial pivoting */
+static void lf_solve_in(double M[LF_N][LF_N], double *x)
+{
+    const int n = LF_N;
     for (int c = 0; c < n; c++) {
         int p = c;
         for (int r = c + 1; r < n; r++)
@@ -144,37 +197,12 @@ static void lf_solve_in(double M[3][3], double *x)
 }
 
 /* _solve: A^{-1} b without touching A */
-static void lf_solve(const double A[3][3], const double *b, double *out)
+static void lf_solve(const double A[LF_N][LF_N], const double *b, double *out)
 {
-    double M[3][3];
+    double M[LF_N][LF_N];
     memcpy(M, A, sizeof M);
-    memcpy(out, b, 3 * sizeof(double));
+    memcpy(out, b, LF_N * sizeof(double));
     lf_solve_in(M, out);
-}
-
-static void lf_rotation(const double *a, double angle, double R[3][3])
-{
-    double c = cos(angle), s = sin(angle);
-    double v = 1.0 - c;
-    R[0][0] = c + a[0] * a[0] * v;
-    R[1][1] = c + a[1] * a[1] * v;
-    R[2][2] = c + a[2] * a[2] * v;
-    R[0][1] = a[0] * a[1] * v - a[2] * s;
-    R[1][0] = a[0] * a[1] * v + a[2] * s;
-    R[0][2] = a[0] * a[2] * v + a[1] * s;
-    R[2][0] = a[0] * a[2] * v - a[1] * s;
-    R[1][2] = a[1] * a[2] * v - a[0] * s;
-    R[2][1] = a[1] * a[2] * v + a[0] * s;
-}
-
-static void lf_rigid(double *out, const double *a0, const double *wd, const double *w, const double *r)
-{
-    double c0 = w[1] * r[2] - w[2] * r[1];
-    double c1 = w[2] * r[0] - w[0] * r[2];
-    double c2 = w[0] * r[1] - w[1] * r[0];
-    out[0] = a0[0] + wd[1] * r[2] - wd[2] * r[1] + w[1] * c2 - w[2] * c1;
-    out[1] = a0[1] + wd[2] * r[0] - wd[0] * r[2] + w[2] * c0 - w[0] * c2;
-    out[2] = a0[2] + wd[0] * r[1] - wd[1] * r[0] + w[0] * c1 - w[1] * c0;
 }
 
 /* _chain: (x, J, J̇q̇, B_Q, b, g_Q) of the chain at (q, q̇) */
@@ -308,7 +336,7 @@ static void lf_chain(const lf_model *m, const double *q, const double *qd, lf_ws
         }
     }
     /* B_Q and g_Q from the bodies' centre-of-mass Jacobians */
-    double (*M)[3] = d->M, *g = d->g;
+    double (*M)[LF_N] = d->M, *g = d->g;
     double (*Jv)[LF_N] = ws->Jv, (*Jw)[LF_N] = ws->Jw, (*IJw)[LF_N] = ws->IJw;
     for (int j = 0; j < n; j++) {
         g[j] = 0.0;
@@ -354,7 +382,7 @@ static void lf_chain(const lf_model *m, const double *q, const double *qd, lf_ws
         M[m->ints[i][2]][m->ints[i][2]] += m->armature[i];
     /* the operational point */
     int jf = (int)m->frame[0] + 1;
-    double *x = d->x, (*J)[3] = d->J, *r = ws->r;
+    double *x = d->x, (*J)[LF_N] = d->J, *r = ws->r;
     for (int a = 0; a < 3; a++) {
         x[a] = p[jf][a] + R[jf][a][0] * m->frame[1] + R[jf][a][1] * m->frame[2] + R[jf][a][2] * m->frame[3];
         for (int j = 0; j < n; j++)
@@ -381,6 +409,7 @@ static void lf_chain(const lf_model *m, const double *q, const double *qd, lf_ws
         d->jdqd[a] += m->grav[a];
 }
 
+#if LF_N == 3 /* the point model (three coordinates) */
 /* _point: B = diag(b(x)), Christoffel C */
 static void lf_point(const lf_model *m, const double *q, const double *qd, lf_dyn *d)
 {
@@ -411,13 +440,113 @@ static void lf_point(const lf_model *m, const double *q, const double *qd, lf_dy
     }
 }
 
+#endif
+
 static void lf_dynamics(const lf_model *m, const double *q, const double *qd, lf_ws *ws, lf_dyn *d)
 {
-    if (m->kind == 0)
-        lf_chain(m, q, qd, ws, d);
-    else
+#if LF_N == 3
+    if (m->kind != 0) {
         lf_point(m, q, qd, d);
+        return;
+    }
+#endif
+    lf_chain(m, q, qd, ws, d);
 }
+
+/* _accel_force: joint accelerations of (1) and the plane's force */
+static void lf_accel_force(const lf_model *m, const lf_run *r, const double *q, const double *qd, const double *tau,
+                           lf_ws *ws, double *acc, double *f)
+{
+    lf_dyn d;
+    lf_dynamics(m, q, qd, ws, &d);
+    double kd = r->k * (lf_dot3(r->nrm, d.x) - r->c0);
+    for (int i = 0; i < LF_N; i++) {
+        acc[i] = tau[i] - d.b[i];
+        if (kd > 0.0)
+            acc[i] -= kd * (d.J[0][i] * r->nrm[0] + d.J[1][i] * r->nrm[1] + d.J[2][i] * r->nrm[2]);
+    }
+    if (f != NULL) {
+        for (int a = 0; a < 3; a++)
+            f[a] = kd > 0.0 ? kd * r->nrm[a] : 0.0;
+    }
+    lf_solve_in(d.M, acc);
+}
+
+/* _rk4_hold: one RK4 step with tau held */
+static void lf_rk4_hold(const lf_model *m, const lf_run *r, double *q, double *qd, const double *a1,
+                        const double *tau, double h, lf_ws *wk)
+{
+    double qs[LF_N], v2[LF_N], v3[LF_N], v4[LF_N], a2[LF_N], a3[LF_N], a4[LF_N];
+    for (int j = 0; j < LF_N; j++) {
+        v2[j] = qd[j] + (0.5 * h) * a1[j];
+        qs[j] = q[j] + (0.5 * h) * qd[j];
+    }
+    lf_accel_force(m, r, qs, v2, tau, wk, a2, NULL);
+    for (int j = 0; j < LF_N; j++) {
+        v3[j] = qd[j] + (0.5 * h) * a2[j];
+        qs[j] = q[j] + (0.5 * h) * v2[j];
+    }
+    lf_accel_force(m, r, qs, v3, tau, wk, a3, NULL);
+    for (int j = 0; j < LF_N; j++) {
+        v4[j] = qd[j] + h * a3[j];
+        qs[j] = q[j] + h * v3[j];
+    }
+    lf_accel_force(m, r, qs, v4, tau, wk, a4, NULL);
+    for (int j = 0; j < LF_N; j++) {
+        q[j] = q[j] + (h / 6.0) * (qd[j] + 2.0 * (v2[j] + v3[j]) + v4[j]);
+        qd[j] = qd[j] + (h / 6.0) * (a1[j] + 2.0 * (a2[j] + a3[j]) + a4[j]);
+    }
+}
+
+/* _analog_hold: substeps held plant steps with the analog filter alongside, RK4 */
+static void lf_analog_hold(const lf_model *m, const lf_run *r, double *q, double *qd, double Xa[LF_FMAX][3],
+                           const double *tau, double h, int64_t substeps, lf_ws *wk)
+{
+    int na = (int)r->na;
+    double a1[LF_N], a2[LF_N], a3[LF_N], a4[LF_N], v2[LF_N], v3[LF_N], v4[LF_N], qs[LF_N];
+    double f1[3], f2[3], f3[3], f4[3];
+    double x1[LF_FMAX][3], x2[LF_FMAX][3], x3[LF_FMAX][3], x4[LF_FMAX][3], Xs[LF_FMAX][3];
+    for (int sub = 0; sub < substeps; sub++) {
+        lf_accel_force(m, r, q, qd, tau, wk, a1, f1);
+        lf_affine_columns(r->Af, r->bfa, (const double (*)[3])Xa, f1, na, x1);
+        for (int j = 0; j < LF_N; j++) {
+            v2[j] = qd[j] + (0.5 * h) * a1[j];
+            qs[j] = q[j] + (0.5 * h) * qd[j];
+        }
+        lf_accel_force(m, r, qs, v2, tau, wk, a2, f2);
+        for (int rr = 0; rr < na; rr++)
+            for (int c = 0; c < 3; c++)
+                Xs[rr][c] = Xa[rr][c] + (0.5 * h) * x1[rr][c];
+        lf_affine_columns(r->Af, r->bfa, (const double (*)[3])Xs, f2, na, x2);
+        for (int j = 0; j < LF_N; j++) {
+            v3[j] = qd[j] + (0.5 * h) * a2[j];
+            qs[j] = q[j] + (0.5 * h) * v2[j];
+        }
+        lf_accel_force(m, r, qs, v3, tau, wk, a3, f3);
+        for (int rr = 0; rr < na; rr++)
+            for (int c = 0; c < 3; c++)
+                Xs[rr][c] = Xa[rr][c] + (0.5 * h) * x2[rr][c];
+        lf_affine_columns(r->Af, r->bfa, (const double (*)[3])Xs, f3, na, x3);
+        for (int j = 0; j < LF_N; j++) {
+            v4[j] = qd[j] + h * a3[j];
+            qs[j] = q[j] + h * v3[j];
+        }
+        lf_accel_force(m, r, qs, v4, tau, wk, a4, f4);
+        for (int rr = 0; rr < na; rr++)
+            for (int c = 0; c < 3; c++)
+                Xs[rr][c] = Xa[rr][c] + h * x3[rr][c];
+        lf_affine_columns(r->Af, r->bfa, (const double (*)[3])Xs, f4, na, x4);
+        for (int j = 0; j < LF_N; j++) {
+            q[j] = q[j] + (h / 6.0) * (qd[j] + 2.0 * (v2[j] + v3[j]) + v4[j]);
+            qd[j] = qd[j] + (h / 6.0) * (a1[j] + 2.0 * (a2[j] + a3[j]) + a4[j]);
+        }
+        for (int rr = 0; rr < na; rr++)
+            for (int c = 0; c < 3; c++)
+                Xa[rr][c] = Xa[rr][c] + (h / 6.0) * (x1[rr][c] + 2.0 * (x2[rr][c] + x3[rr][c]) + x4[rr][c]);
+    }
+}
+
+/* @chain-end */
 
 /* _law: the generated torque laws */
 static void lf_law(const lf_run *r, const double *x, const lf_dyn *d, const double *xdot, const double *fm,
@@ -454,51 +583,6 @@ static int lf_inside(const lf_run *r, const double *x, const double *xdot)
     return lf_dot3(ex, ex) < r->r2 && lf_dot3(xdot, xdot) < r->v2max;
 }
 
-/* _accel_force: joint accelerations of (1) and the plane's force */
-static void lf_accel_force(const lf_model *m, const lf_run *r, const double *q, const double *qd, const double *tau,
-                           lf_ws *ws, double *acc, double *f)
-{
-    lf_dyn d;
-    lf_dynamics(m, q, qd, ws, &d);
-    double kd = r->k * (lf_dot3(r->nrm, d.x) - r->c0);
-    for (int i = 0; i < 3; i++) {
-        acc[i] = tau[i] - d.b[i];
-        if (kd > 0.0)
-            acc[i] -= kd * (d.J[0][i] * r->nrm[0] + d.J[1][i] * r->nrm[1] + d.J[2][i] * r->nrm[2]);
-    }
-    if (f != NULL) {
-        for (int a = 0; a < 3; a++)
-            f[a] = kd > 0.0 ? kd * r->nrm[a] : 0.0;
-    }
-    lf_solve_in(d.M, acc);
-}
-
-/* _rk4_hold: one RK4 step with tau held */
-static void lf_rk4_hold(const lf_model *m, const lf_run *r, double *q, double *qd, const double *a1,
-                        const double *tau, double h, lf_ws *wk)
-{
-    double qs[3], v2[3], v3[3], v4[3], a2[3], a3[3], a4[3];
-    for (int j = 0; j < 3; j++) {
-        v2[j] = qd[j] + (0.5 * h) * a1[j];
-        qs[j] = q[j] + (0.5 * h) * qd[j];
-    }
-    lf_accel_force(m, r, qs, v2, tau, wk, a2, NULL);
-    for (int j = 0; j < 3; j++) {
-        v3[j] = qd[j] + (0.5 * h) * a2[j];
-        qs[j] = q[j] + (0.5 * h) * v2[j];
-    }
-    lf_accel_force(m, r, qs, v3, tau, wk, a3, NULL);
-    for (int j = 0; j < 3; j++) {
-        v4[j] = qd[j] + h * a3[j];
-        qs[j] = q[j] + h * v3[j];
-    }
-    lf_accel_force(m, r, qs, v4, tau, wk, a4, NULL);
-    for (int j = 0; j < 3; j++) {
-        q[j] = q[j] + (h / 6.0) * (qd[j] + 2.0 * (v2[j] + v3[j]) + v4[j]);
-        qd[j] = qd[j] + (h / 6.0) * (a1[j] + 2.0 * (a2[j] + a3[j]) + a4[j]);
-    }
-}
-
 static void lf_setpoint(const lf_run *r, double t, double *x_d)
 {
     if (t < r->t_sw - 1e-12) {
@@ -513,74 +597,6 @@ static void lf_setpoint(const lf_run *r, double t, double *x_d)
     s = s < 1.0 ? s : 1.0; /* min(1.0, s) */
     for (int a = 0; a < 3; a++)
         x_d[a] = r->start[a] + s * r->direction[a];
-}
-
-/* _affine_columns: A X + b f^T */
-static void lf_affine_columns(const double A[LF_FMAX][LF_FMAX], const double *bf, const double X[LF_FMAX][3],
-                              const double *f, int na, double out[LF_FMAX][3])
-{
-    for (int r = 0; r < na; r++)
-        for (int c = 0; c < 3; c++) {
-            double s = 0.0;
-            for (int j = 0; j < na; j++)
-                s += A[r][j] * X[j][c];
-            out[r][c] = s + bf[r] * f[c];
-        }
-}
-
-static void lf_row_times(const double *c, const double X[LF_FMAX][3], int nr, double *out)
-{
-    out[0] = out[1] = out[2] = 0.0;
-    for (int j = 0; j < nr; j++)
-        for (int i = 0; i < 3; i++)
-            out[i] += c[j] * X[j][i];
-}
-
-/* _analog_hold: one held period with the analog filter alongside, RK4 */
-static void lf_analog_hold(const lf_model *m, const lf_run *r, lf_state *s, const double *tau, double h, lf_ws *wk)
-{
-    int na = (int)r->na;
-    double *q = s->q, *qd = s->qd;
-    double a1[3], a2[3], a3[3], a4[3], f1[3], f2[3], f3[3], f4[3], v2[3], v3[3], v4[3], qs[3];
-    double x1[LF_FMAX][3], x2[LF_FMAX][3], x3[LF_FMAX][3], x4[LF_FMAX][3], Xs[LF_FMAX][3];
-    for (int sub = 0; sub < r->substeps; sub++) {
-        lf_accel_force(m, r, q, qd, tau, wk, a1, f1);
-        lf_affine_columns(r->Af, r->bfa, (const double (*)[3])s->Xa, f1, na, x1);
-        for (int j = 0; j < 3; j++) {
-            v2[j] = qd[j] + (0.5 * h) * a1[j];
-            qs[j] = q[j] + (0.5 * h) * qd[j];
-        }
-        lf_accel_force(m, r, qs, v2, tau, wk, a2, f2);
-        for (int rr = 0; rr < na; rr++)
-            for (int c = 0; c < 3; c++)
-                Xs[rr][c] = s->Xa[rr][c] + (0.5 * h) * x1[rr][c];
-        lf_affine_columns(r->Af, r->bfa, (const double (*)[3])Xs, f2, na, x2);
-        for (int j = 0; j < 3; j++) {
-            v3[j] = qd[j] + (0.5 * h) * a2[j];
-            qs[j] = q[j] + (0.5 * h) * v2[j];
-        }
-        lf_accel_force(m, r, qs, v3, tau, wk, a3, f3);
-        for (int rr = 0; rr < na; rr++)
-            for (int c = 0; c < 3; c++)
-                Xs[rr][c] = s->Xa[rr][c] + (0.5 * h) * x2[rr][c];
-        lf_affine_columns(r->Af, r->bfa, (const double (*)[3])Xs, f3, na, x3);
-        for (int j = 0; j < 3; j++) {
-            v4[j] = qd[j] + h * a3[j];
-            qs[j] = q[j] + h * v3[j];
-        }
-        lf_accel_force(m, r, qs, v4, tau, wk, a4, f4);
-        for (int rr = 0; rr < na; rr++)
-            for (int c = 0; c < 3; c++)
-                Xs[rr][c] = s->Xa[rr][c] + h * x3[rr][c];
-        lf_affine_columns(r->Af, r->bfa, (const double (*)[3])Xs, f4, na, x4);
-        for (int j = 0; j < 3; j++) {
-            q[j] = q[j] + (h / 6.0) * (qd[j] + 2.0 * (v2[j] + v3[j]) + v4[j]);
-            qd[j] = qd[j] + (h / 6.0) * (a1[j] + 2.0 * (a2[j] + a3[j]) + a4[j]);
-        }
-        for (int rr = 0; rr < na; rr++)
-            for (int c = 0; c < 3; c++)
-                s->Xa[rr][c] = s->Xa[rr][c] + (h / 6.0) * (x1[rr][c] + 2.0 * (x2[rr][c] + x3[rr][c]) + x4[rr][c]);
-    }
 }
 
 /* _sense: steps 1-3 of one sample, the measured force fm from the contact force f */
@@ -708,7 +724,7 @@ int lf_digital(const lf_model *m, const lf_run *r, lf_state *s, const lf_out *o,
             memcpy(s->tau_held, now, sizeof now);
         }
         if (r->na > 0) {
-            lf_analog_hold(m, r, s, tau, h, &wk);
+            lf_analog_hold(m, r, s->q, s->qd, s->Xa, tau, h, r->substeps, &wk);
             continue;
         }
         for (int64_t sub = 0; sub < r->substeps; sub++) {

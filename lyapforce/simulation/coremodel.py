@@ -4,8 +4,9 @@ The numba core (:mod:`lyapforce.simulation.fastsim`) and the C core
 (:mod:`lyapforce.simulation.ccore`) run the same loops on the same inputs: the arm as flat
 arrays (:class:`CompiledModel`, :func:`export_model`, :func:`chain_model`), one run's fields
 (:class:`CompiledRun`), the set-point ramp and sensor-chain tuples (:func:`_ramp_of`,
-:func:`_chain_of`), and the record both return (:data:`FastRecord`). This module imports
-neither numba nor a compiler, so that the C path never loads numba.
+:func:`_chain_of`), and the record both return (:data:`FastRecord`); for the 6-joint arm, the run
+(:class:`Run6`) and its record (:class:`Record6`). This module imports neither numba nor a
+compiler, so that the C path never loads numba.
 """
 
 from __future__ import annotations
@@ -18,8 +19,8 @@ import numpy as np
 from lyapforce.simulation.record import RunRecord
 from lyapforce.spec import INTEGRAL_CODES
 
-__all__ = ["CompiledModel", "CompiledRun", "FastRecord", "export_model", "chain_model", "chain_reason",
-           "unsupported_reason"]
+__all__ = ["CompiledModel", "CompiledRun", "FastRecord", "Run6", "Record6", "QD_MAX6", "export_model", "chain_model",
+           "chain_reason", "unsupported_reason"]
 
 Array = np.ndarray
 
@@ -345,3 +346,95 @@ def _chain_of(delay_samples: int, digital_filter: tuple | None, analog_filter: t
         bf = np.ascontiguousarray(np.asarray(analog_filter[1], dtype=float).reshape(-1))
         ca = np.ascontiguousarray(np.asarray(analog_filter[2], dtype=float).reshape(-1))
     return (int(delay_samples), Pf, gf, cf, rest, Af, bf, ca)
+
+
+# --------------------------------------------------------------------------- 6-joint runs
+#: Largest joint speed before a 6-joint run is called diverged, rad/s (as the Python loop of
+#: :mod:`lyapforce.simulation.arm6`; both compiled 6-joint cores).
+QD_MAX6 = 1.0e3
+
+
+@dataclass(frozen=True)
+class Run6:
+    """One compiled 6-joint run (:func:`lyapforce.simulation.fastsim6.run6`, and
+    :func:`lyapforce.simulation.ccore.run6` the same): start, task, plane, gains, timing and, for
+    a digital run, its sample.
+
+    Parameters
+    ----------
+    q0 : (6,) array
+        Start, at rest; the force integral starts at 0.
+    x_d, f_d : (6,) arrays
+        Set points ``(task.position, L·φ_d)`` (m) and ``f_dn (n_p, 0)`` (N).
+    n, x0 : (3,) arrays
+        The plane's normal and point.
+    k : float
+        Stiffness, N/m.
+    R0 : (3, 3) array
+        The nominal orientation R₀.
+    L : float
+        The length scale, m.
+    gains : Gains
+        k_P, k_D, k_F, k_I.
+    h : float
+        RK4 step, s (``T / substeps`` of a digital run).
+    steps : int
+        RK4 steps.
+    substeps : int
+        Steps per sample period of a digital run (the torque held over them).
+    digital : bool
+        The digital loop (needs ``sample``); else continuous time, the law at every stage.
+    record_every : int
+        Keep every this many steps.
+    sample : SampleController, optional
+        A digital run's sample (:class:`lyapforce.simulation.digital.SampleController`, the
+        Python loop's): its period T, sensor chain (filters, delay), integral variant (threshold,
+        limit) and computation delay are what the kernel runs. Its own state is not touched.
+    ramp_from : (6,) array, optional
+        Start of the set-point ramp in x = (p, L·φ), m (None: x_d held).
+    ramp_speed : float, optional
+        Its speed, m/s (``controller.approach_speed_limit``).
+    """
+
+    q0: Array
+    x_d: Array
+    f_d: Array
+    n: Array
+    x0: Array
+    k: float
+    R0: Array
+    L: float
+    gains: Any
+    h: float
+    steps: int
+    substeps: int = 1
+    digital: bool = False
+    record_every: int = 10
+    sample: Any = None
+    ramp_from: Array | None = None
+    ramp_speed: float | None = None
+
+
+@dataclass(frozen=True)
+class Record6:
+    """What a compiled 6-joint run returns (either core): the kept samples (``qd`` the joint speeds, ``w`` the
+    force integral, ``x_d`` the set point, for V(t)) and the step-by-step counts; a digital run
+    also keeps every sample ``t_samples`` with its measured force ``f_measured``, the integral
+    ``force_integral`` the command used and the set point ``x_d_samples`` (as the Python loop's
+    :class:`lyapforce.simulation.arm6.Arm6Result`)."""
+
+    t: Array
+    q: Array
+    x: Array
+    f: Array
+    steps_done: int
+    diverged: bool
+    max_penetration: float
+    contact_losses: int
+    qd: Array | None = None
+    w: Array | None = None
+    x_d: Array | None = None
+    t_samples: Array | None = None
+    f_measured: Array | None = None
+    force_integral: Array | None = None
+    x_d_samples: Array | None = None

@@ -29,19 +29,25 @@ either loop). The compiled runs keep what the Python loop keeps, every sample in
 (``tests/test_fastsim6_digital.py`` compares them feature by feature).
 
 The continuous-time loop (:func:`_loop6`) and the digital one are two kernels, each compiled on
-first use and cached on disk apart (:func:`is_ready6`).
+first use and cached on disk apart (:func:`is_ready6`). Their C twin,
+:func:`lyapforce.simulation.ccore.run6` (``ccore6.c``: the same loops, operation for operation),
+is what :func:`lyapforce.simulation.arm6.simulate_arm6` runs first; this core runs when no C
+compiler is found. The run and its record (:class:`Run6`, :class:`Record6`) live in
+:mod:`lyapforce.simulation.coremodel`, which both cores read.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from lyapforce.simulation import fastsim as _fs
+from lyapforce.simulation.coremodel import QD_MAX6 as QD_MAX  # the kernels' divergence speed
+from lyapforce.simulation.coremodel import Record6, Run6  # re-exported: the C core shares them
 
 __all__ = ["Run6", "Record6", "arm6_model", "unsupported_reason6", "pose6", "run6", "is_ready6", "ensure_loaded6",
            "COMPILE_WORTH_STEPS6"]
@@ -57,10 +63,6 @@ Array = np.ndarray
 
 _njit, _njit_inline, _njit_law = _fs._njit, _fs._njit_inline, _fs._njit_law
 _component = _njit_law(_fs._CONTROL_LAWS.component)  # u_i of (16), on arrays
-
-#: Largest joint speed before a run is called diverged, rad/s (as the Python loop).
-QD_MAX = 1.0e3
-
 
 def unsupported_reason6(arm: Any) -> str | None:
     """Why the compiled 6-joint core cannot run ``arm`` (None when it can):
@@ -395,91 +397,6 @@ def _digital6(mdl, q0, x_d1, f_d, nrm, c0, k, R0T, L, gains, h, T, n_steps, subs
             break
     return (rec, done, diverged, max_pen, losses, t_o, q_o, x_o, f_o, qd_o, w_o, xd_o,
             smp, ts_o, fm_o, ws_o, xds_o)
-
-
-@dataclass(frozen=True)
-class Run6:
-    """One compiled 6-joint run (:func:`run6`): start, task, plane, gains, timing and, for a
-    digital run, its sample.
-
-    Parameters
-    ----------
-    q0 : (6,) array
-        Start, at rest; the force integral starts at 0.
-    x_d, f_d : (6,) arrays
-        Set points ``(task.position, L·φ_d)`` (m) and ``f_dn (n_p, 0)`` (N).
-    n, x0 : (3,) arrays
-        The plane's normal and point.
-    k : float
-        Stiffness, N/m.
-    R0 : (3, 3) array
-        The nominal orientation R₀.
-    L : float
-        The length scale, m.
-    gains : Gains
-        k_P, k_D, k_F, k_I.
-    h : float
-        RK4 step, s (``T / substeps`` of a digital run).
-    steps : int
-        RK4 steps.
-    substeps : int
-        Steps per sample period of a digital run (the torque held over them).
-    digital : bool
-        The digital loop (needs ``sample``); else continuous time, the law at every stage.
-    record_every : int
-        Keep every this many steps.
-    sample : SampleController, optional
-        A digital run's sample (:class:`lyapforce.simulation.digital.SampleController`, the
-        Python loop's): its period T, sensor chain (filters, delay), integral variant (threshold,
-        limit) and computation delay are what the kernel runs. Its own state is not touched.
-    ramp_from : (6,) array, optional
-        Start of the set-point ramp in x = (p, L·φ), m (None: x_d held).
-    ramp_speed : float, optional
-        Its speed, m/s (``controller.approach_speed_limit``).
-    """
-
-    q0: Array
-    x_d: Array
-    f_d: Array
-    n: Array
-    x0: Array
-    k: float
-    R0: Array
-    L: float
-    gains: Any
-    h: float
-    steps: int
-    substeps: int = 1
-    digital: bool = False
-    record_every: int = 10
-    sample: Any = None
-    ramp_from: Array | None = None
-    ramp_speed: float | None = None
-
-
-@dataclass(frozen=True)
-class Record6:
-    """What a compiled 6-joint run returns: the kept samples (``qd`` the joint speeds, ``w`` the
-    force integral, ``x_d`` the set point, for V(t)) and the step-by-step counts; a digital run
-    also keeps every sample ``t_samples`` with its measured force ``f_measured``, the integral
-    ``force_integral`` the command used and the set point ``x_d_samples`` (as the Python loop's
-    :class:`lyapforce.simulation.arm6.Arm6Result`)."""
-
-    t: Array
-    q: Array
-    x: Array
-    f: Array
-    steps_done: int
-    diverged: bool
-    max_penetration: float
-    contact_losses: int
-    qd: Array | None = None
-    w: Array | None = None
-    x_d: Array | None = None
-    t_samples: Array | None = None
-    f_measured: Array | None = None
-    force_integral: Array | None = None
-    x_d_samples: Array | None = None
 
 
 def run6(model: _fs.CompiledModel, run: Run6) -> Record6:
