@@ -53,12 +53,13 @@ from lyapforce.errors import (
 )
 from lyapforce.plant.operational import Arm6
 from lyapforce.plant.robots import SINGLE_BRANCH, WORST_BRANCH, PointRobot, Robot, load_robot
+from lyapforce.plant.sobol import unit_points
 from lyapforce.runtime import cache as _cache
 from lyapforce.runtime.forkmap import fork_map, fork_workers
 from lyapforce.runtime.numfmt import fmt_vec
 from lyapforce.runtime.progress import SILENT, progress_bar
 from lyapforce.spec import PlantBounds, PoseBox, Problem, RobotSpec, Workspace, to_dict
-from lyapforce.status import BoundsKind
+from lyapforce.status import PROVEN_HINT, PROVEN_HINT_6DOF, BoundsKind
 
 __all__ = [
     "compute_pose_bounds",
@@ -639,11 +640,7 @@ def _search(
     names = robot.branch_names if worst else (workspace.branch,)
     pts = _structured_points(lo, hi)
     if samples > 0:
-        from scipy.stats import qmc  # imported here: scipy.stats costs ~0.3 s at import
-
-        sob = qmc.Sobol(d=len(lo), scramble=True, seed=seed)
-        m = int(math.ceil(math.log2(max(samples, 1))))
-        u = sob.random_base2(m)[:samples]
+        u = unit_points(len(lo), samples, seed)  # scipy's scrambled Sobol points, shipped for the defaults
         pts = np.vstack([pts, lo + (hi - lo) * u])
     pts = _unique_rows(pts)
     n = len(pts)
@@ -673,6 +670,8 @@ def _search(
     with progress_bar(len(names) * (n + refine_starts), f"bounds {robot.name}: sampling", show=show_progress) as bar:
         if side_by_side:
             # The branches are independent: one forked process each (lyapforce.runtime.forkmap).
+            if refine:  # imported once, before the fork: each child would import it again (0.5 s)
+                import scipy.optimize  # noqa: F401
             bar.stage(f"bounds {robot.name}: branches {', '.join(names)} side by side")
             outcomes = fork_map(one, [(name,) for name in names])
             bar.advance(len(names) * (n + refine_starts))
@@ -791,7 +790,7 @@ SIX_DOF_CONDITIONS = (
 )
 
 
-def six_dof_text(coordinates: Mapping[str, Any], kp: float | None = None) -> str:
+def six_dof_text(coordinates: Mapping[str, Any], kp: float | None = None, kd: float | None = None) -> str:
     """The line every 6-DOF output carries: ``"6-DOF: position and orientation, coordinates …"``.
 
     Parameters
@@ -800,6 +799,8 @@ def six_dof_text(coordinates: Mapping[str, Any], kp: float | None = None) -> str
         :func:`coordinates_document` (``BoundsResult.coordinates``).
     kp : float, optional
         k_P, N/m: adds the rotational stiffness k_P·L², N·m/rad.
+    kd : float, optional
+        k_D, N·s/m: adds the rotational damping k_D·L², N·m·s/rad (with ``kp``).
 
     Returns
     -------
@@ -811,12 +812,15 @@ def six_dof_text(coordinates: Mapping[str, Any], kp: float | None = None) -> str
             f"L = {c['length_scale']:g} m, R₀ = rotation vector {_vec_text(c['reference_orientation'])} rad, "
             f"φ ∈ {_vec_text(box['lower'])} .. {_vec_text(box['upper'])} rad")
     if kp is not None:
-        text += (f"; rotational stiffness k_P·L² = {kp * c['length_scale'] ** 2:.6g} N·m/rad near φ = φ_d "
-                 "(translational k_P N/m)")
+        L2 = c["length_scale"] ** 2
+        text += f"; rotational stiffness k_P·L² = {kp * L2:.6g} N·m/rad near φ = φ_d"
+        text += ("" if kd is None else f", rotational damping k_D·L² = {kd * L2:.6g} N·m·s/rad") + (
+            " (translational k_P N/m" + ("" if kd is None else ", k_D N·s/m") + ")")
     return f"{text}; {SIX_DOF_CONDITIONS}"
 
 
-def six_dof_document(coordinates: Mapping[str, Any], kp: float | None = None) -> dict[str, Any]:
+def six_dof_document(coordinates: Mapping[str, Any], kp: float | None = None,
+                     kd: float | None = None) -> dict[str, Any]:
     """:func:`coordinates_document` with the rotational stiffness k_P·L² (N·m/rad) and the conditions' basis.
 
     Parameters
@@ -825,17 +829,22 @@ def six_dof_document(coordinates: Mapping[str, Any], kp: float | None = None) ->
         :func:`coordinates_document`.
     kp : float, optional
         k_P, N/m (None: no stiffness entry).
+    kd : float, optional
+        k_D, N·s/m (None: no damping entry): the rotational damping k_D·L², N·m·s/rad.
 
     Returns
     -------
     dict
     """
-    out = {**coordinates, "text": six_dof_text(coordinates, kp), "conditions": SIX_DOF_CONDITIONS}
+    out = {**coordinates, "text": six_dof_text(coordinates, kp, kd), "conditions": SIX_DOF_CONDITIONS}
     if kp is not None:
         out.update(rotational_stiffness=float(kp) * float(coordinates["length_scale"]) ** 2,
                    rotational_stiffness_unit="N·m/rad",
                    rotational_stiffness_note="k_P·L² near φ = φ_d; in general the moment is "
                                              "k_P L J_l⁻ᵀ(φ)·L(φ_d − φ)")
+    if kd is not None:
+        out.update(rotational_damping=float(kd) * float(coordinates["length_scale"]) ** 2,
+                   rotational_damping_unit="N·m·s/rad")
     return out
 
 
@@ -953,8 +962,7 @@ def _compute_pose_bounds(arm: Arm6, box: PoseBox, samples: int, seed: int, refin
     text = (f"p in {list(ws.lower)} .. {list(ws.upper)} m × φ in {list(box.orientation_lower)} .. "
             f"{list(box.orientation_upper)} rad")
     result = _search(arm, ws, lo, hi, samples, seed, refine, sf, show_progress, text)
-    proven_hint = '; or prove the bounds: workspace.method = "proven" (`lyapforce bounds --proof`)'
-    kept = tuple(n.replace(proven_hint, "; or prove the bounds: `lyapforce bounds --dof 6 --proof`") for n in result.notes)
+    kept = tuple(n.replace(PROVEN_HINT, PROVEN_HINT_6DOF) for n in result.notes)
     notes = (*kept, "6-DOF: position and orientation; λ_m, λ_M, Φ in kg and σ_min(J_x) in m/rad "
              f"depend on L = {box.coordinates.length_scale:g} m")
     return dataclasses.replace(result, coordinates=coordinates_document(arm, box), notes=notes)
