@@ -46,3 +46,27 @@ def best_of(fn: Callable[[], Any], repeat: int = 3) -> tuple[float, Any]:
         out = fn()
         best = min(best, time.perf_counter() - t0)
     return best, out
+
+
+class Spinners:
+    """``n`` busy-loop processes (``python -c 'while True: pass'``) for the "load 4" rows: with
+    the measured work's own two processes, about four runnable on the 2-core machine. Killed on
+    exit, whatever happens inside the block."""
+
+    def __init__(self, n: int = 2) -> None:
+        self.n = n
+        self.procs: list = []
+
+    def __enter__(self) -> Spinners:
+        import subprocess
+        import sys
+
+        self.procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(self.n)]
+        time.sleep(0.5)  # let them start spinning before the measurement
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for p in self.procs:
+            p.kill()
+        for p in self.procs:
+            p.wait(timeout=10)

@@ -8,6 +8,8 @@ Rows:
   the attained (sampled) values and the number of boxes; target: both gaps ≤ 5 % within
   60 s on 2 cores. When the budget runs out first, the row shows the gaps of the best bounds
   proved by then (valid bounds; the worst case over every branch's best bounds).
+* the default box at a load of 4 (two busy-loop processes beside the proof's own): target,
+  inside the default 120 s budget within the 5 % gaps (issue 23).
 * the same for boxes scaled about the default box's centre (edge factor in the name), to
   show how time and gap grow with the box size.
 * the cold compile time of the proof's compiled kernels: there are none (the interval
@@ -30,6 +32,13 @@ Rows:
   On smaller boxes the proof does give bounds: a 1 cm cube × ±5 mrad box, one branch, 40 s:
   λ_M within 16 %, σ_min(J_x) within 14 %, Φ 12 times the sampled value, λ_m not yet bounded
   away from 0 (first-order enclosures of ∂B/∂x; see :mod:`lyapforce.plant.proof6`).
+* "proof 6-DOF estimate" (:func:`_row6_scaling`): not a proof run. The ∂B/∂x enclosures on
+  small joint boxes against the true spread, and the box count and time they imply for Φ
+  within 10 % on the same pose box, with first-order forms and with second-order forms of
+  c times the true spread (c = 2 in the row; the note gives c = 1 and the largest c that fits
+  the 300 s). Measured 2026-12-24 (load 1.2): 1.2·10¹³ boxes first-order; 3.9·10⁵ boxes,
+  about 1200 s, for c = 2; the budget holds for c ≤ 1.6; the 3-joint proof's second-order
+  forms reach c = 1.27 at 10 mrad on the UR5.
 
 The peer ratio of the box rows is proof time / sampled-estimate time (``compute_bounds``
 with its defaults on the same box), the cost of turning the estimate into a proof, also a
@@ -86,12 +95,13 @@ time could not be measured (other sessions kept the load at 1-5); from the CPU s
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import resource
 import time
 
 import numpy as np
-from _row import Row
+from _row import Row, Spinners
 
 from lyapforce.plant import proof
 from lyapforce.plant.bounds import compute_bounds
@@ -125,6 +135,16 @@ def _cpu() -> float:
     me = resource.getrusage(resource.RUSAGE_SELF)
     ch = resource.getrusage(resource.RUSAGE_CHILDREN)
     return me.ru_utime + me.ru_stime + ch.ru_utime + ch.ru_stime
+
+
+def _wait_quiet(max_s: float = 120.0) -> float:
+    """Wait (at most ``max_s``) for the 1-min load average to fall below :data:`QUIET_LOAD`,
+    so that the quiet-machine row is measured on a quiet machine when nothing else runs;
+    the seconds waited."""
+    t0 = time.perf_counter()
+    while _load() >= QUIET_LOAD and time.perf_counter() - t0 < max_s:
+        time.sleep(5.0)
+    return time.perf_counter() - t0
 
 
 def _row(robot, ws, label: str, time_limit: float = TIME_LIMIT_S, quiet_target: bool = False) -> Row:  # noqa: ANN001
@@ -253,6 +273,102 @@ def _row6(branch: str) -> Row:
     )
 
 
+#: Joint-box half-widths (rad) at which the 6-DOF enclosures are measured against the true spread.
+SCALING_HALF_WIDTHS = (0.0025, 0.005, 0.01)
+#: The Φ gap the 6-DOF estimate aims at (the target's 10 %), as enclosure radius / max |∂B/∂x_i| entry.
+SCALING_GAP = 0.10
+
+
+def _three_joint_c(h: float) -> float:
+    """Radius of the 3-joint proof's second-order ∂B/∂x enclosure (largest entry) over its
+    true half-spread (400 random points), on a joint box of half-width ``h`` round the
+    ``right_down`` solution at the default UR5 box's centre: the ``c`` of :func:`_row6_scaling`
+    that the forms reach in three variables."""
+    robot = ur5()
+    ws = default_problem().workspace
+    lo, hi = np.asarray(ws.lower, dtype=float), np.asarray(ws.upper, dtype=float)
+    plant = proof._ChainPlant(robot, "right_down", lo, hi)
+    qc = robot.ik(0.5 * (lo + hi), branch="right_down")
+    enc = plant.enclose(qc - h, qc + h)
+    if enc is None or isinstance(enc, str):
+        return float("inf")
+    rad = max(float(d[i, j].rad()) for d in enc.D for i in range(3) for j in range(3))
+    rng = np.random.default_rng(0)
+    D = np.array([robot._point_data(qc + rng.uniform(-h, h, 3))[3] for _ in range(400)])
+    return rad / float(np.max((D.max(axis=0) - D.min(axis=0)) / 2))
+
+
+def _row6_scaling() -> Row:
+    """How many joint boxes the 6-DOF proof would need on the benchmark's pose box: an estimate
+    from measured enclosures, not a proof run.
+
+    On joint boxes of half-width h round the branch's solution at the pose box centre, the
+    radius of the ∂B/∂x enclosure (largest entry, :meth:`PoseEvaluator.enclose`) is measured
+    against the true half-spread of ∂B/∂x over the box (300 random points, largest entry) and
+    against the largest entry of ∂B/∂x (the scale of Φ). A box gives Φ within ``SCALING_GAP``
+    when its radius is at most ``SCALING_GAP`` times that scale. The first-order forms' radius
+    grows as h^p (p fitted on the two smallest h); a second-order form is taken to have ``c``
+    times the true half-spread (which grows linearly in h), so that its box count grows as c⁶:
+    the row is for c = 2, and the note gives c = 1 (the exact range) and the largest c that
+    fits the budget. The box count is the product over
+    the joints of the branch image's width (:meth:`_Arm6Plant._image_hull`, the IK at the box
+    centre and its 64 corners) over the box edge 2h; the time is that count times the measured
+    time of one enclosure, over 2 cores. The search's splitting, contraction and face proofs
+    are left out, so both counts are lower bounds of what the search would do.
+    """
+    from lyapforce.plant.operational import ur5_arm6
+    from lyapforce.plant.proof6 import _Arm6Plant
+
+    box = _pose_box(POSE_BRANCH)
+    arm = ur5_arm6().with_coordinates(box.coordinates)
+    plant = _Arm6Plant(arm, POSE_BRANCH, box)
+    qc, qmin, qmax = plant._image_hull()
+    widths = qmax - qmin
+    rng = np.random.default_rng(0)
+    rad, spread, secs = [], [], []
+    scale = 0.0
+    for h in SCALING_HALF_WIDTHS:
+        t0 = time.perf_counter()
+        enc = plant.pe.enclose(qc - h, qc + h)
+        secs.append(time.perf_counter() - t0)
+        if enc is None:
+            rad.append(float("inf"))
+        else:
+            rad.append(max(float(d[i, j].rad()) for d in enc.D for i in range(6) for j in range(6)))
+        D = np.array([arm._point_data(qc + rng.uniform(-h, h, 6))[3] for _ in range(300)])
+        spread.append(float(np.max((D.max(axis=0) - D.min(axis=0)) / 2)))
+        scale = max(scale, float(np.max(np.abs(D))))
+    goal = SCALING_GAP * scale
+    h0 = SCALING_HALF_WIDTHS[0]
+    p = math.log(rad[1] / rad[0]) / math.log(SCALING_HALF_WIDTHS[1] / h0)
+    h1 = h0 * (goal / rad[0]) ** (1.0 / p)
+    t_box = float(np.median(secs))
+
+    def count(h: float) -> float:
+        return float(np.prod(np.maximum(widths / (2.0 * h), 1.0)))
+
+    def count_c(c: float) -> float:  # boxes for a form of c times the true half-spread
+        return count(h0 * goal / (c * spread[0]))
+
+    c3 = _three_joint_c(0.01)
+    n1, n2, n_exact = count(h1), count_c(2.0), count_c(1.0)
+    h2 = h0 * goal / (2.0 * spread[0])
+    t2 = n2 * t_box / 2.0
+    c_max = (POSE_TIME_LIMIT_S * 2.0 / t_box / n_exact) ** (1.0 / 6.0)
+    ratios = ", ".join(f"h {1e3 * h:g} mrad: {r:.3g} against {sp:.3g}"
+                       for h, r, sp in zip(SCALING_HALF_WIDTHS, rad, spread, strict=True))
+    return Row(
+        f"proof 6-DOF estimate: boxes for Phi within {100 * SCALING_GAP:g} % ({POSE_BRANCH}, 2nd-order forms, c = 2)",
+        t2, "s (estimate)", f"<= {POSE_TIME_LIMIT_S:g} s", t2 <= POSE_TIME_LIMIT_S,
+        note=(f"not a proof run: dB/dx enclosure radius (kg/m) against the true half-spread, {ratios}; "
+              f"largest entry {scale:.3g}; first-order forms grow as h^{p:.2f}: h {1e3 * h1:.3g} mrad, "
+              f"{n1:.2g} boxes; second-order, c = 2: h {1e3 * h2:.3g} mrad, {n2:.2g} boxes "
+              f"x {1e3 * t_box:.1f} ms a box / 2 cores; exact range (c = 1): {n_exact:.2g} boxes, "
+              f"{n_exact * t_box / 2.0:.3g} s; the budget holds for c <= {c_max:.2f} (the 3-joint proof's second-order "
+              f"forms: c = {c3:.2f} at h 10 mrad, UR5 default box, right_down); image widths {np.round(widths, 3).tolist()} rad"),
+    )
+
+
 def rows() -> list[Row]:
     robot = ur5()
     ws = default_problem().workspace
@@ -260,7 +376,13 @@ def rows() -> list[Row]:
                note="none: the proof's arithmetic is numpy (the batched midpoint-radius engine) and "
                     "python-flint's arb (compiled C); nothing is compiled at run time")]
     out += [_row(robot, _scaled(ws, s), f"proof UR5 box x{s:g}") for s in SCALES]
+    _wait_quiet()  # the rows above raise the 1-min load average: the quiet target needs it to settle
     out.append(_row(robot, ws, "proof UR5 default box", DEFAULT_TIME_LIMIT, quiet_target=True))
+    with Spinners(2):  # load 4: two busy loops beside the proof's own processes
+        loaded = _row(robot, ws, "proof UR5 default box at load 4 (two busy-loop processes beside it)",
+                      DEFAULT_TIME_LIMIT)
+    out.append(dataclasses.replace(loaded, target=f"inside the default {DEFAULT_TIME_LIMIT:g} s budget, gaps <= "
+                                                  f"{100 * TOL:g} %"))
     out.append(_branch_row(robot, ws))
-    out += [_row6(POSE_BRANCH), _row6(proof.WORST)]
+    out += [_row6(POSE_BRANCH), _row6(proof.WORST), _row6_scaling()]
     return out

@@ -286,3 +286,27 @@ def test_sylvester_test_and_eigenvalue_bounds_hold_beyond_three_by_three():
         lo2, hi2 = _eig_bounds_mv(B, B, [], [])
         assert lo2 <= w[0] and w[-1] <= hi2
         assert _pd([[arb(float(v)) for v in row] for row in (S - (w[0] - 1e-6) * np.eye(6))])
+
+
+def test_cli_proof6_json_says_no_bound_is_proved_yet_when_the_budget_ends_first():
+    """New-user trial: with --json a budget that ran out before any bound printed nothing on
+    stdout. The document now says so (``complete`` and ``bounds_proved`` false, the reason), it is
+    valid against the shipped schema, and the exit code stays 3."""
+    import jsonschema
+
+    from lyapforce.export.command_schemas import schema_path
+
+    wide = ["bounds", "--robot", "ur5", "--dof", "6", "--workspace", "0.39:0.41,-0.01:0.01,0.14:0.16",
+            "--reference-orientation", "3.141592653589793,0,0",
+            "--orientation-box=-0.01:0.01,-0.01:0.01,-0.01:0.01", "--length-scale", "0.1",
+            "--branch", BRANCH, "--proof", "--tol", "0.9", "--max-boxes", "3", "--json"]
+    r = runner.invoke(app, wide)
+    assert r.exit_code == EXIT_PROOF_INCOMPLETE, r.output
+    doc = json.loads(r.stdout)
+    assert doc["complete"] is False and doc["bounds_proved"] is False
+    assert "no bound is proved yet" in doc["error"] and "--max-boxes" in doc["error"]
+    assert "lambda_max" not in doc
+    schema = json.loads(schema_path("bounds").read_text())
+    jsonschema.validate(doc, schema, cls=jsonschema.Draft202012Validator)
+    with pytest.raises(jsonschema.ValidationError):  # the shape is closed: no bounds slip in
+        jsonschema.validate({**doc, "lambda_max": 1.0}, schema, cls=jsonschema.Draft202012Validator)

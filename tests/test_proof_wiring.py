@@ -288,3 +288,30 @@ def test_ur5_proven_example_job_and_report_say_proven(monkeypatch: pytest.Monkey
     assert "(proven)" in verdict_text(job)
     doc = json.loads(json.dumps(job_document(job)))  # what report.json holds
     assert doc["bounds"]["kind"] == "proven"
+
+
+def test_the_worst_case_proof_uses_the_callers_estimate_instead_of_sampling_again(monkeypatch):
+    """proven_bounds(branch="worst", sampled=s) ignored s and ran the sampled search a second
+    time (1.4 s on the default box). It now uses s when s is the worst case over the same box at
+    the same e_max (the same bounds as sampling itself), and samples when it is not."""
+    import dataclasses
+
+    from lyapforce.plant.bounds import compute_bounds
+    from lyapforce.plant.robots import ur5
+
+    robot = ur5()
+    c = (0.4, 0.0, 0.145)
+    ws = Workspace(lower=tuple(v - 0.01 for v in c), upper=tuple(v + 0.01 for v in c), e_max=0.005, branch="worst")
+    s = compute_bounds(robot, ws, show_progress=False)
+    calls = []
+    real = proof.compute_bounds
+    monkeypatch.setattr(proof, "compute_bounds", lambda *a, **k: calls.append(a[1]) or real(*a, **k))
+    reused = proof.proven_bounds(robot, ws, sampled=s)
+    assert calls == []
+    fresh = proof.proven_bounds(robot, ws)  # samples once itself: the same search, the same bounds
+    assert len(calls) == 1
+    for key in ("lambda_min", "lambda_max", "phi", "sigma_min_J", "boxes"):
+        assert getattr(reused, key) == getattr(fresh, key), key
+    other = compute_bounds(robot, dataclasses.replace(ws, e_max=0.004), show_progress=False)
+    proof.proven_bounds(robot, ws, sampled=other)  # another e_max: not the same estimate
+    assert len(calls) == 2

@@ -1047,6 +1047,7 @@ def proven_bounds(
         return _worst_over_branches(
             robot, ws, em=ws.e_max, x_inf=x_inf, tol=tol, max_boxes=max_boxes, t0=t0,
             time_limit=float(time_limit), run_sampled=run_sampled, workers=_opts.workers, engine=engine,
+            sampled=sampled,
         )
     plant = _plant_for(robot, ws, batched=engine == "batched")
     s = _Search(robot=robot, plant=plant, ws=ws, tol=tol, t0=t0, x_inf=xi, ball_inside=ball_inside,
@@ -1523,6 +1524,7 @@ def _worst_over_branches(
     run_sampled: bool,
     workers: int | None = None,
     engine: str = "batched",
+    sampled: BoundsResult | None = None,
 ) -> ProvenBounds:
     """``branch="worst"``: prove each branch reachable at the box centre, keep the worst case.
 
@@ -1553,7 +1555,7 @@ def _worst_over_branches(
             f"proved (branches proved: {done}); {BUDGET_HINT}."
         )
 
-    floor, unreachable, estimate = _worst_attained(robot, ws, em) if run_sampled else (None, (), None)
+    floor, unreachable, estimate = _worst_attained(robot, ws, em, sampled) if run_sampled else (None, (), None)
     # each branch's own sampled estimate is part of the worst case's (the same points, the same
     # refinement): handed to the branch proofs instead of being sampled again in each
     per_branch = {b: _branch_estimate(estimate, b) for b in names} if estimate is not None else {}
@@ -1632,16 +1634,19 @@ def _worst_over_branches(
 
 
 def _worst_attained(
-    robot: Robot, ws: Workspace, em: float
+    robot: Robot, ws: Workspace, em: float, given: BoundsResult | None = None,
 ) -> tuple[tuple[float, float, float, float] | None, tuple[str, ...], BoundsResult | None]:
     """The worst case's sampled extremes ``(λ_m, λ_M, φ, σ_min)`` over every branch (None if refused).
 
     The extremes are only a stopping rule for the branch proofs (see :func:`proven_bounds`'
     ``attained``); second, the branches the estimate found not to reach the whole box; third,
-    the estimate itself (None if refused).
+    the estimate itself (None if refused). ``given``: the caller's estimate (``proven_bounds``'
+    ``sampled``), used instead of sampling again when it is the worst case over the same box
+    at the same e_max (:func:`_same_estimate`).
     """
+    target = dataclasses.replace(ws, branch=WORST, e_max=em)
     try:
-        s = compute_bounds(robot, dataclasses.replace(ws, branch=WORST, e_max=em), show_progress=False)
+        s = given if _same_estimate(given, target) else compute_bounds(robot, target, show_progress=False)
     except SingularWorkspaceError:  # UnreachableWorkspaceError included: no branch reaches it
         return None, (), None
     vals = (s.lambda_min_at.value if s.lambda_min_at is not None else s.lambda_min,
@@ -1651,6 +1656,15 @@ def _worst_attained(
     if any(v is None or not (math.isfinite(v) and v > 0) for v in vals):
         return None, s.unreachable_branches, s
     return tuple(float(v) for v in vals), s.unreachable_branches, s  # type: ignore[return-value]
+
+
+def _same_estimate(s: BoundsResult | None, ws: Workspace) -> bool:
+    """Whether ``s`` is :func:`compute_bounds`' worst case on the box, branch and e_max of ``ws``
+    (the default samples and refinement: ``compute_bounds(robot, ws)`` with its defaults)."""
+    w = getattr(s, "workspace", None)
+    return (s is not None and w is not None and w.branch == WORST and tuple(w.lower) == tuple(ws.lower)
+            and tuple(w.upper) == tuple(ws.upper) and float(w.e_max) == float(ws.e_max)
+            and bool(s.branches) and getattr(s, "samples", 0) > 0)
 
 
 def _branch_estimate(s: BoundsResult, name: str) -> BoundsResult | None:
