@@ -8,7 +8,10 @@ Rows:
   caches a second run of an installation has are warm: numba's compiled kernels and the disk
   cache of sampled bounds (:mod:`lyapforce.runtime.cache`, in a temporary folder filled by a first
   run). Peer: the same command with the bounds cache off (``LYAPFORCE_CACHE=off``, the
-  search runs; ratio = ours / peer, a comparison of the project with itself);
+  search runs; ratio = ours / peer, a comparison of the project with itself); the same at a
+  load of 4 (two busy-loop processes beside it; target <= 20 s) and the first run of a fresh
+  installation, with empty numba, C-core and bounds caches (every compile included; target
+  <= 40 s), each one run;
 * the full main job on the built-in default (UR5 on a table) in a warm process: bounds,
   derivation, tune, certificate, three simulations, a campaign, the region grid, beyond,
   envelope, with each stage's time in the note; peer: the same job in quick mode (ratio
@@ -29,20 +32,23 @@ import tempfile
 import time
 from pathlib import Path
 
-from _row import Row, best_of
+from _row import Row, Spinners, best_of
 
 #: The first issue asked for the main job in "well under a minute or two" (a warm process).
 JOB_TARGET_S = 60.0
 #: ``tune --report`` end to end in a fresh process, caches warm (the speed issue's target).
 CLI_TARGET_S = 10.0
+#: The same at a load of 4, and the first job of a fresh installation, compiles included (issue 23).
+LOAD4_TARGET_S = 20.0
+FIRST_TARGET_S = 40.0
 REPEAT = 3
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _cli_job(out: Path, cache: Path, *, cache_on: bool) -> tuple[float, float]:
+def _cli_job(out: Path, cache: Path, *, cache_on: bool, extra_env: dict | None = None) -> tuple[float, float]:
     """Wall and CPU time (children included) of one ``tune --report`` in a fresh process."""
     env = {**os.environ, "PYTHONPATH": str(ROOT), "LYAPFORCE_CACHE_DIR": str(cache),
-           "LYAPFORCE_CACHE": "on" if cache_on else "off"}
+           "LYAPFORCE_CACHE": "on" if cache_on else "off", **(extra_env or {})}
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "lyapforce", "tune", "--report", str(out), "--quiet"],
@@ -62,6 +68,12 @@ def _cli_rows() -> list[Row]:
         for _ in range(REPEAT):  # interleaved, so both see the same load
             warm.append(_cli_job(out, cache, cache_on=True))
             off.append(_cli_job(out, cache, cache_on=False))
+        with Spinners(2):  # load 4: two busy loops beside the job's own two processes
+            loaded = _cli_job(out, cache, cache_on=True)
+        # a fresh installation: nothing compiled or cached yet (numba's kernels, the C core,
+        # the bounds): every compile the first job needs is in its time
+        first = _cli_job(Path(tmp) / "first", Path(tmp) / "empty-cache", cache_on=True,
+                         extra_env={"NUMBA_CACHE_DIR": str(Path(tmp) / "empty-numba")})
     w, c = statistics.median(t for t, _ in warm), statistics.median(t for _, t in warm)
     wo, co = statistics.median(t for t, _ in off), statistics.median(t for _, t in off)
     return [Row(
@@ -69,6 +81,15 @@ def _cli_rows() -> list[Row]:
         target=f"<= {CLI_TARGET_S:g} s", met=w <= CLI_TARGET_S, ratio=w / wo, self_peer=True,
         note=(f"median of {REPEAT}; CPU {c:.1f} s ({os.cpu_count()} CPUs); peer: the bounds cache off "
               f"{wo:.3g} s (CPU {co:.1f} s), ratio = ours / peer"),
+    ), Row(
+        "main job at load 4 (two busy-loop processes beside it), caches warm", loaded[0], "s",
+        target=f"<= {LOAD4_TARGET_S:g} s", met=loaded[0] <= LOAD4_TARGET_S, ratio=loaded[0] / w, self_peer=True,
+        note=f"one run; CPU {loaded[1]:.1f} s; ratio = loaded / quiet median (the row above)",
+    ), Row(
+        "main job, first run of a fresh installation (empty numba, C-core and bounds caches)", first[0], "s",
+        target=f"<= {FIRST_TARGET_S:g} s", met=first[0] <= FIRST_TARGET_S, ratio=first[0] / w, self_peer=True,
+        note=(f"one run, every compile included (NUMBA_CACHE_DIR and LYAPFORCE_CACHE_DIR empty folders); "
+              f"CPU {first[1]:.1f} s; ratio = first / warm median"),
     )]
 
 

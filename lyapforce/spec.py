@@ -675,7 +675,8 @@ class DesignSpec:
         checked by :class:`Problem`). Used by the envelope and by ``tune``.
     approach_speed : float, optional
         Set-point approach speed the task needs, m/s: ``tune`` looks for gains whose
-        envelope allows it (:mod:`lyapforce.gains.envelope`).
+        envelope allows it (:mod:`lyapforce.gains.envelope`), at this speed or at
+        ``controller.approach_speed_limit`` when the set point ramps faster.
     """
 
     robustness_min: float = _within(1.0, why="1 means no margin", default=1.5)
@@ -1290,7 +1291,9 @@ class ControllerSpec:
         Force threshold of ``in_contact``, N (> 0); default a tenth of ``task.force``.
     approach_speed_limit : float, optional
         Largest speed of the position set point, m/s: x_d moves from the start towards
-        ``task.position`` at this speed (left out: it steps there at once).
+        ``task.position`` at this speed (left out: it steps there at once). The gains must
+        approach without a bounce at it: ``tune`` checks it, and exits 1 when it fails;
+        ``export`` refuses it.
     computation_delay : int
         Samples between sampling and applying the command: 0 (the command computed from
         sample j is applied at t_j) or 1 (applied at t_{j+1}, a one-sample computation delay).

@@ -40,6 +40,13 @@ __all__ = [
 ]
 
 
+#: The sampled estimate's hint to prove the bounds (3-coordinate problems) …
+PROVEN_HINT = '; or prove the bounds: workspace.method = "proven" (`lyapforce bounds --proof`)'
+#: … and what a 6-DOF problem is told instead (its problem file cannot use proven bounds yet).
+PROVEN_HINT_6DOF = ("; proven 6-DOF bounds (`lyapforce bounds --dof 6 --proof`) reach small pose boxes only, "
+                    "and a 6-DOF problem file cannot use them yet")
+
+
 class Described(StrEnum):
     """A str-valued enumeration whose members carry a meaning and a hint.
 
@@ -119,6 +126,23 @@ class BoundsKind(Described):
     def proved(self) -> bool:
         """Whether the bounds are given, exact or proven (not an estimate)."""
         return self is not BoundsKind.SAMPLED
+
+    def describe_for(self, six_dof: bool = False) -> str:
+        """:meth:`describe` for a 3-coordinate or a 6-DOF problem: a 6-DOF problem cannot use
+        ``workspace.method = "proven"``, so its hint names the command that proves 6-DOF bounds,
+        on small pose boxes only, instead.
+
+        Parameters
+        ----------
+        six_dof : bool
+            The problem is 6-DOF (``[robot] dof = 6``).
+
+        Returns
+        -------
+        str
+        """
+        text = self.describe()
+        return text.replace(PROVEN_HINT, PROVEN_HINT_6DOF) if six_dof else text
 
     @property
     def scope_phrase(self) -> str:

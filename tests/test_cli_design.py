@@ -390,3 +390,38 @@ def test_check_problem_headline_says_which_arm_box_and_branches_its_bounds_cover
     assert "covers: ur5 over the box x ∈ [0.3, 0.5]" in head and "IK branches left_up" in head
     flags = run(["check", *GOOD, "--lambda-max", "31.6", "--phi", "16.7", "-q"])
     assert flags.exit_code == 0 and "covers:" not in flags.stdout
+
+
+@pytest.mark.parametrize(("kp", "why"), [(5000.0, "outside the limits (limits.kp.max = 4000 N/m)"), (3000.0, None)])
+def test_repair_says_why_it_changes_gains_that_are_certified(kp, why):
+    """New-user trial: repair printed 'given gains: certified' and moved k_P 6000 -> 5000 without
+    naming limits.kp.max. Inside the point mass's limits (k_P <= 4000), nothing is said or changed."""
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    ex = str(Path(__file__).resolve().parents[1] / "examples" / "point_mass.toml")
+    r = CliRunner().invoke(app, ["repair", ex, "--kp", str(kp), "--kd", "300", "--kf", "0.5", "--ki", "5",
+                                 "--robustness", "1"])
+    assert r.exit_code == 0, r.output
+    lines = r.stdout.splitlines()
+    assert lines[1] == "given gains: certified"
+    if why is None:
+        assert "changed although certified" not in r.stdout and "nothing changed" in r.stdout
+    else:
+        assert lines[2] == f"  changed although certified: {why}"
+        assert "-20 %" in r.stdout
+
+
+@pytest.mark.parametrize(("example", "assumed"), [("point_mass.toml", True), ("default.toml", False)])
+def test_tune_and_check_say_when_e_max_is_assumed(example, assumed):
+    """New-user trial: with raw bounds and no workspace, tune printed ‖e‖ ≤ e_max = 0.05 m without
+    saying it is the default (the report did). With a workspace, it is the problem's: no note."""
+    ex = str(Path(__file__).resolve().parents[1] / "examples" / example)
+    note = "(assumed: the problem gives raw bounds, no workspace)"
+    gains = ["--kp", "2000", "--kd", "150", "--kf", "0.5", "--ki", "5"] if assumed else \
+        ["--kp", "5000", "--kd", "500", "--kf", "0", "--ki", "4"]  # certified on each (check prints the region then)
+    for args in (["tune", ex], ["check", ex, *gains]):
+        r = CliRunner().invoke(app, args)
+        (line,) = [ln for ln in r.stdout.splitlines() if ln.startswith("  guaranteed region")]
+        assert (note in line) is assumed, line

@@ -585,3 +585,27 @@ def test_the_singular_point_refusal_writes_sigma_min_as_everywhere_else(monkeypa
     assert res.exit_code == 2, res.output
     assert "σ_min(J) = " in res.output and "sigma_min" not in res.output
     assert "near a singularity" in res.output and "Traceback" not in res.output
+
+
+@pytest.mark.slow
+def test_report_and_tune_report_exit_alike_when_a_required_answer_fails(tmp_path, monkeypatch):
+    """New-user trial: with the same headline ('1 of 5 answers fail'), `tune --report` exited 1
+    and `report` 0. A required answer that fails (design.max_force = 100 N: the tuned approach
+    meets it, the campaign's 113 N does not) now makes both exit 1 (not met)."""
+    import lyapforce.cli.tune as tune_cli
+
+    strict = tmp_path / "strict.toml"
+    text = Path(POINT).read_text()
+    assert "[design]\n" in text
+    strict.write_text(text.replace("[design]\n", "[design]\nmax_force = 100.0\n", 1))
+    monkeypatch.chdir(tmp_path)
+    rep = runner.invoke(app, ["report", str(strict), "--quick", "--quiet", "--out", "r"])
+    real = tune_cli.write_tune_report
+    monkeypatch.setattr(tune_cli, "write_tune_report", lambda run, out, **kw: real(run, out, **{**kw, "quick": True}))
+    tun = runner.invoke(app, ["tune", str(strict), "--report", "t", "--quiet"])
+    assert rep.exit_code == tun.exit_code == 1, rep.output + tun.output
+    head_r, head_t = rep.stdout.splitlines()[0], tun.stdout.splitlines()[0]
+    assert head_r == head_t and "fail (peak force)" in head_r, (head_r, head_t)
+    # the default problem's job passes every answer: exit 0 (both sides of the rule)
+    ok = runner.invoke(app, ["report", POINT, "--quick", "--quiet", "--out", "ok"])
+    assert ok.exit_code == 0, ok.output

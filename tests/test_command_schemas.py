@@ -199,3 +199,17 @@ def test_one_reader_reads_the_3_and_6_dof_simulate_documents(printed: dict[str, 
         assert len(doc["x_final"]) == dof and len(doc["f_final"]) == dof
         assert doc["metrics"]["peak_force"] > 0
     assert {k: six[k] for k in six["summary"]} == six["summary"]
+
+
+@pytest.mark.parametrize("example", ["point_mass.toml", "ur5_6dof.toml"])
+def test_tune_json_says_whether_the_guaranteed_region_is_empty(example):
+    """New-user trial: the 6-DOF examples' region of V (29) is empty (only the text said so);
+    `tune --json` now carries the region, and ``empty`` agrees with its numbers on both sides."""
+    doc = _printed(["tune", str(Path(POINT).parent / example), "--quiet"])
+    _valid(doc, "tune")
+    r = doc["guaranteed_region"]
+    assert r is not None and r["e_max"] > 0
+    if example == "ur5_6dof.toml":  # e_max = 0.01 m: the integral state alone is above c*
+        assert r["empty"] is True and r["rest_value"] >= r["level"] and r["guaranteed_error"] == 0.0
+    else:
+        assert r["empty"] is False and r["rest_value"] < r["level"] and r["guaranteed_error"] > 0.0

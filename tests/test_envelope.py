@@ -628,6 +628,64 @@ def test_tune_meets_max_force_and_approach_speed_or_names_the_blocking_limit():
     assert "design.approach_speed" in info.value.blocking
 
 
+@pytest.mark.parametrize(
+    ("design_speed", "ramp", "want", "source"),
+    [(None, None, None, None), (0.3, None, 0.3, "design.approach_speed"),
+     (None, 0.2, 0.2, "controller.approach_speed_limit"), (0.3, 0.5, 0.5, "controller.approach_speed_limit"),
+     (0.5, 0.3, 0.5, "design.approach_speed"), (0.4, 0.4, 0.4, "controller.approach_speed_limit")],
+)
+def test_the_required_speed_is_the_faster_of_the_design_speed_and_the_set_points_ramp(design_speed, ramp, want,
+                                                                                        source):
+    from lyapforce.gains.requirement import requirement_speed, requirement_speed_source
+    from lyapforce.spec import load_problem
+
+    p = load_problem("examples/point_mass.toml")
+    p = replace(p, design=replace(p.design, approach_speed=design_speed),
+                controller=replace(p.controller, approach_speed_limit=ramp))
+    assert requirement_speed(p) == want
+    assert requirement_speed_source(p) == source
+
+
+def test_tune_designs_for_the_speed_the_set_point_ramps_at_not_only_design_approach_speed():
+    """New-user trial: design.approach_speed below the ramp speed certified a design whose own
+    envelope bounced at the ramp speed the exported controller uses."""
+    from lyapforce.errors import InfeasibleError
+    from lyapforce.gains.workflow import design
+    from lyapforce.spec import load_problem
+
+    p = load_problem("examples/point_mass.toml")  # its first design: bounce-free up to 0.346 m/s
+    slow = replace(p, design=replace(p.design, approach_speed=0.2),
+                   controller=replace(p.controller, approach_speed_limit=0.5))
+    d = design(slow)
+    req = d.envelope_requirement
+    assert req.approach_speed == 0.5
+    assert req.met and req.tries > 1 and req.approach.speed_max >= 0.5
+    # asked for beyond what any design reaches: refused, naming the ramp speed as the field to lower
+    too_fast = replace(slow, controller=replace(p.controller, approach_speed_limit=50.0))
+    with pytest.raises(InfeasibleError, match="approach at 50 m/s") as info:
+        design(too_fast)
+    assert "controller.approach_speed_limit" in info.value.blocking
+    assert "lower controller.approach_speed_limit" in str(info.value.suggestion).lower()
+    assert "the fastest the envelope scans" in str(info.value)  # 50 m/s is above the scan: not "met"
+
+
+@pytest.mark.parametrize(("ramp", "met"), [(0.3, True), (0.5, False)])
+def test_the_ramp_speed_alone_is_checked_on_the_first_design_on_both_sides_of_its_limit(ramp, met):
+    """With only controller.approach_speed_limit set, the first design is kept and checked at the
+    ramp speed (tune exits 1 and export refuses when it fails; simulate still runs it): the point
+    mass's first design is bounce-free up to 0.346 m/s."""
+    from lyapforce.gains.workflow import design
+    from lyapforce.spec import load_problem
+
+    p = load_problem("examples/point_mass.toml")
+    first = design(p)
+    d = design(replace(p, controller=replace(p.controller, approach_speed_limit=ramp)))
+    req = d.envelope_requirement
+    assert d.gains == first.gains and req.tries == 1 and not req.changed_limits
+    assert req.approach_speed == ramp and req.met is met
+    assert (req.approach.speed_max >= ramp) is met
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("variant", "sensor"),
@@ -986,3 +1044,38 @@ def test_envelope_json_scope_is_the_scope_object_of_every_output():
     assert scope == ENVELOPE_ISOTROPIC.document()
     assert k_scanned == {"approach": [1.0e4, 4.0e4], "k_max_sampled": [1.0, 1.0e10]}
     assert scope["group"] == "linearised" and scope["covers_robot"] is False
+
+
+@pytest.mark.parametrize(("impact", "same"), [(0.04046, True), (0.030, False)])
+def test_the_approach_scope_says_when_the_impact_is_at_the_set_point_speed(impact, same):
+    """New-user trial: '… not the impact speed; at that speed the arm hits the surface at up to
+    0.04046 m/s' when the two were equal. Equal: said so; different: the impact speed is given."""
+    from lyapforce.gains.envelope import Envelope
+
+    a = SimpleNamespace(impact_speed=impact, speed_max=0.04046, start_offset=0.02, integral="in_contact")
+    text = Envelope.approach_scope(SimpleNamespace(approach=a))
+    assert "not the impact speed" not in text
+    assert ("caught up with the set point" in text) is same
+    assert (f"hits the surface at up to {impact:.4g} m/s" in text) is (not same)
+
+
+def test_envelope_approach_reuses_its_last_answer_only_for_the_same_problem_gains_and_plant(monkeypatch):
+    """The design's requirement and the envelope ask the same question in one job: answered once.
+    Any change of problem, gains or plant is computed afresh (equal to an uncached evaluation)."""
+    from lyapforce.simulation import approach as ap
+
+    p = _point_problem(stiffness=(2e4, 4e4))
+    g, pb = Gains(2000.0, 150.0, 0.5, 5.0), PlantBounds(lambda_min=2.0, lambda_max=6.0, phi=4.0)
+    calls = []
+    real = ap.approach_speed_max
+    monkeypatch.setattr(ap, "approach_speed_max", lambda *a, **k: calls.append(1) or real(*a, **k))
+    monkeypatch.setattr(ap, "_LAST_APPROACH", [None])
+    first = ap.envelope_approach(p, g, pb)
+    again = ap.envelope_approach(p, g, pb)
+    assert again is first and len(calls) == 1
+    other = ap.envelope_approach(p, replace(g, kd=300.0), pb)
+    assert len(calls) == 2 and other != first
+    fresh = real(replace(g, kd=300.0), pb, (2e4, 4e4), task=ap.approach_task(p), max_force=p.design.max_force)
+    assert other == fresh
+    ap.envelope_approach(p, g, replace(pb, lambda_max=7.0))
+    assert len(calls) == 3

@@ -655,3 +655,65 @@ def test_cli_delay_in_interface_on_a_loop_without_a_delay_is_refused(tmp_path):
     assert r.exit_code == 2, r.output
     assert r.output.strip().splitlines()[-1].startswith("error: --delay-in-interface: the problem's loop has no "
                                                         "computation delay")
+
+
+_T_VIOLATED = """
+name = "t-violated"
+[bounds]
+lambda_min = 2.0
+lambda_max = 6.0
+phi = 4.0
+[environment]
+normal = [0.0, 0.0, -1.0]
+point = [0.0, 0.0, 0.0]
+stiffness = 2.0e5
+stiffness_min = 1.0e5
+stiffness_max = 3.0e5
+[task]
+position = [0.0, 0.0, -0.01]
+force = 5.0
+[simulation]
+sample_period = 0.002
+[sensor]
+cutoff_hz = 50.0
+filter_order = 2
+delay_samples = 3
+"""
+
+
+def test_gains_whose_digital_loop_fails_are_refused_with_one_verdict_and_the_command_that_shows_why(tmp_path):
+    """New-user trial: the refusal sent the user to `check`, which does not check the digital loop,
+    and a forced export said NOT CERTIFIED two lines above 'Verdict: CERTIFIED …'."""
+    prob = tmp_path / "p.toml"
+    prob.write_text(_T_VIOLATED)
+    gains = ["--kp", "4000", "--kd", "300", "--kf", "0.5", "--ki", "20"]
+    r = runner.invoke(app, ["export", str(prob), *gains, "--format", "c", "--out", str(tmp_path / "a")])
+    assert r.exit_code == 1, r.output
+    assert "NOT certified for this digital loop" in r.output and "`lyapforce envelope`" in r.output
+    assert "`lyapforce check` with the same gains for why" not in r.output
+    r = runner.invoke(app, ["export", str(prob), *gains, "--format", "c", "--out", str(tmp_path / "b"), "--force"])
+    assert r.exit_code == 0, r.output
+    header = (tmp_path / "b" / "lyapforce_controller.h").read_text()
+    assert "#define LF_CERTIFIED 0" in header
+    assert "Verdict: CERTIFIED" not in header and "Verdict: NOT certified for this digital loop" in header
+
+
+def test_a_ramp_faster_than_the_gains_approach_is_not_promised_by_tune_nor_exported(tmp_path):
+    """New-user trial: with controller.approach_speed_limit = 0.05 m/s, above the default design's
+    bounce-free 0.0405 m/s, plain tune exited 0 and export shipped 0.05 m/s in a CERTIFIED header.
+    Now tune says the requirement is not met (exit 1), export refuses it (exit 1) unless --force,
+    and the default (0.02 m/s) exports as before."""
+    text = (ROOT / "examples" / "default.toml").read_text()
+    assert "approach_speed_limit = 0.02" in text
+    fast = tmp_path / "fast.toml"
+    fast.write_text(text.replace("approach_speed_limit = 0.02", "approach_speed_limit = 0.05", 1))
+    r = runner.invoke(app, ["tune", str(fast)])
+    assert r.exit_code == 1, r.output
+    assert "design requirement NOT met: the set point's ramp at 0.05 m/s (controller.approach_speed_limit)" in r.stdout
+    r = runner.invoke(app, ["export", str(fast), "--format", "c", "--out", str(tmp_path / "a")])
+    assert r.exit_code == 1 and "not bounce-free" in r.output and not (tmp_path / "a").exists()
+    r = runner.invoke(app, ["export", str(fast), "--format", "c", "--out", str(tmp_path / "b"), "--force"])
+    assert r.exit_code == 0 and "exported with --force although" in r.output
+    ok = runner.invoke(app, ["export", str(ROOT / "examples" / "default.toml"), "--format", "c",
+                             "--out", str(tmp_path / "c")])
+    assert ok.exit_code == 0, ok.output

@@ -389,3 +389,19 @@ def test_the_exported_python_controller_replays_the_six_joint_digital_loop(run6,
     fn = ref.f_measured @ np.concatenate([task.n_p, np.zeros(3)])
     assert fn[0] == 0.0 and fn.max() > 1.0
     assert float(np.linalg.norm(ref.x_d[0] - ref.x_d[-1])) > 0.01
+
+
+CXX = shutil.which("c++") or shutil.which("g++")
+
+
+@pytest.mark.skipif(CXX is None and not REQUIRE_CC, reason="no C++ compiler (c++): CI installs g++")
+def test_the_3_coordinate_deploy_example_refuses_a_6_dof_header(ctrl6, tmp_path):
+    """New-user trial: examples/deploy/control_callback.cpp compiled cleanly against a 6-DOF header
+    and read past its 3-element arrays (AddressSanitizer); it now stops at compile time, naming why."""
+    assert CXX is not None, "no C++ compiler (c++) although LYAPFORCE_REQUIRE_CC=1"
+    (tmp_path / "lyapforce_controller.h").write_text(c_header(ctrl6))
+    src = ROOT / "examples" / "deploy" / "control_callback.cpp"
+    r = subprocess.run([CXX, "-std=c++17", "-fsyntax-only", "-I", str(tmp_path), str(src)],
+                       capture_output=True, text=True)
+    assert r.returncode != 0
+    assert "3-coordinate example (LF_M = 3)" in r.stderr

@@ -943,7 +943,10 @@ class TestAtomicOutput:
         monkeypatch.setattr(lyapforce.report, "report_figures", lambda job: [])
         monkeypatch.setattr(lyapforce.report, "render_html", lambda job, figures: "<p>new</p>")
         monkeypatch.setattr(lyapforce.report, "render_pdf", lambda job, figures: b"%PDF new")
-        monkeypatch.setattr(lyapforce.export.report_json, "job_document", lambda job: {"new": True})
+        import lyapforce.report.wording
+
+        monkeypatch.setattr(lyapforce.report.wording, "first_block", lambda job: None)
+        monkeypatch.setattr(lyapforce.export.report_json, "job_document", lambda job, answers=None: {"new": True})
         folder = tmp_path / "out"
         old = self._old_folder(folder)
         (folder / "report.json").mkdir()  # the third file cannot be written

@@ -246,3 +246,48 @@ def test_V6_of_a_run_against_an_independent_evaluation() -> None:
         z = np.concatenate([xdot[i - 1], x_inf - r.x[i], [s_n[i]]])
         assert r.V[i] == pytest.approx(lyapunov_value(g, B, k, rho, z, n), rel=2e-3)
     assert np.all(np.diff(r.V) <= 1e-9 * r.V.max())
+
+
+@pytest.mark.slow
+def test_the_bounds_note_of_a_6_dof_tune_does_not_advise_what_a_6_dof_problem_refuses(six_report) -> None:  # noqa: ANN001
+    """New-user trial: the NOTE advised workspace.method = "proven", which a 6-DOF problem refuses."""
+    res, _, _ = six_report
+    (note,) = [ln for ln in res.output.splitlines() if ln.startswith("NOTE: these bounds")]
+    assert 'workspace.method = "proven"' not in note
+    assert "lyapforce bounds --dof 6 --proof" in note and "cannot use them yet" in note
+
+
+def test_the_sampled_hint_differs_for_3_and_6_dof_only_where_the_proof_is_named() -> None:
+    from lyapforce.status import PROVEN_HINT, PROVEN_HINT_6DOF, BoundsKind
+
+    three, six = BoundsKind.SAMPLED.describe_for(False), BoundsKind.SAMPLED.describe_for(True)
+    assert PROVEN_HINT in three and PROVEN_HINT_6DOF not in three
+    assert PROVEN_HINT_6DOF in six and PROVEN_HINT not in six
+    assert three.replace(PROVEN_HINT, PROVEN_HINT_6DOF) == six
+    assert BoundsKind.GIVEN.describe_for(True) == BoundsKind.GIVEN.describe()
+
+
+def test_the_6_dof_line_states_the_rotational_damping_with_its_unit() -> None:
+    """New-user trial: k_P·L² (N·m/rad) was stated everywhere, k_D·L² (N·m·s/rad) nowhere."""
+    from lyapforce.plant.bounds import six_dof_document, six_dof_text
+
+    coords = {"length_scale": 0.1, "reference_orientation": [3.14159, 0.0, 0.0],
+              "orientation_box": {"lower": [-0.1] * 3, "upper": [0.1] * 3}}
+    text = six_dof_text(coords, 5000.0, 500.0)
+    assert "rotational stiffness k_P·L² = 50 N·m/rad" in text
+    assert "rotational damping k_D·L² = 5 N·m·s/rad" in text and "k_D N·s/m" in text
+    assert "rotational damping" not in six_dof_text(coords, 5000.0)
+    doc = six_dof_document(coords, 5000.0, 500.0)
+    assert doc["rotational_damping"] == pytest.approx(5.0, rel=1e-15) and doc["rotational_damping_unit"] == "N·m·s/rad"
+    assert "rotational_damping" not in six_dof_document(coords, 5000.0)
+
+
+@pytest.mark.slow
+def test_a_continuous_6_dof_report_does_not_speak_of_its_digital_loop(six_report) -> None:  # noqa: ANN001
+    """New-user trial: ur5_6dof.toml (T = 0) reported 'largest stable sample period T of this
+    digital loop'; a continuous law's figure is what it would be, run as a digital loop."""
+    _, out, job = six_report
+    assert job.problem.simulation.sample_period == 0
+    html = (out / "report.html").read_text()
+    assert "of this digital loop" not in html
+    assert "were this continuous law run as a digital loop" in html

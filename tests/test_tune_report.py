@@ -68,7 +68,7 @@ def test_report_json_is_the_job_result_and_matches_the_shipped_schema(tmp_path):
     )
     jsonschema.Draft202012Validator.check_schema(shipped)
     run = design(load_problem(POINT), show_progress=False)
-    write_tune_report(run, tmp_path / "rep", problem_file=POINT, quiet=True, quick=True)
+    _, job = write_tune_report(run, tmp_path / "rep", problem_file=POINT, quiet=True, quick=True)
     doc = json.loads((tmp_path / "rep" / "report.json").read_text(encoding="utf-8"))
     jsonschema.validate(doc, shipped, cls=jsonschema.Draft202012Validator)
     assert doc["gains"] == {"kp": run.gains.kp, "kd": run.gains.kd, "kf": run.gains.kf, "ki": run.gains.ki}
@@ -80,6 +80,18 @@ def test_report_json_is_the_job_result_and_matches_the_shipped_schema(tmp_path):
         assert sim["metrics"]["peak_force"] > 0 and sim["scope"]["group"] == "simulation"
     assert doc["campaign"]["peak_force"] > 0 and doc["campaign"]["scope"]["covers_robot"] is False
     assert doc["versions"]["lyapforce"]
+    # the first block, as the report shows it (new-user trial: report.json had the verdict only,
+    # no answers): the same headline, marks and texts as the HTML's first block
+    from lyapforce.report.wording import first_block
+
+    ans, fb = doc["answers"], first_block(job)
+    assert ans["headline"] == fb["headline"] and ans["met"] is fb["met"] and ans["ok"] is fb["ok"]
+    assert [(ln["mark"], ln["question"], ln["answer"]) for ln in ans["lines"]] == [
+        (ln["mark"], ln["question"], ln["answer"]) for ln in fb["lines"]]
+    html = (tmp_path / "rep" / "report.html").read_text(encoding="utf-8")
+    assert all(ln["question"] in html for ln in ans["lines"])
+    assert ans["met"] is all(ln["ok"] is not False for ln in ans["lines"] if ln["required"])
+    assert {ln["question"] for ln in ans["lines"]} >= {"stable in contact", "peak force"}
     # A document missing a required key, or with a wrong type, is refused by the schema.
     bad = dict(doc)
     del bad["verdict"]

@@ -18,6 +18,12 @@
 #include <array>
 #include <cstdio>
 
+// This example maps u with a 3 x n translational Jacobian: it is for a 3-coordinate export
+// (LF_M = 3). A 6-DOF export (LF_M = 6) needs x, xdot from lf_coordinates and tau = J_x^T u with
+// the 6 x 6 J_x (docs/deploy.rst, "The whole arm: m = 6").
+static_assert(LF_M == 3, "control_callback.cpp is the 3-coordinate example (LF_M = 3); for a 6-DOF export "
+                         "use lf_coordinates and J_x as docs/deploy.rst says");
+
 namespace stub {
 
 constexpr int kJoints = 3;  // a 3-DOF stand-in; a 7-DOF arm uses its 3 x 7 translational Jacobian

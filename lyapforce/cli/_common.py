@@ -873,7 +873,8 @@ def bounds_text(bounds: PlantBounds) -> str:
     return text if bounds.lambda_min is None else f"{text}, λ_m = {num(bounds.lambda_min, 'kg')}"
 
 
-def coverage_text(result: Any, kp: float | None = None, ball_outside: str = "") -> str | None:
+def coverage_text(result: Any, kp: float | None = None, ball_outside: str = "",
+                  kd: float | None = None) -> str | None:
     """Which arm, box and IK branches a robot's bounds (and so the verdict) cover, in one line.
 
     Parameters
@@ -907,14 +908,14 @@ def coverage_text(result: Any, kp: float | None = None, ball_outside: str = "") 
     if coords is not None:
         from lyapforce.plant.bounds import six_dof_text
 
-        text += f"; {six_dof_text(coords, kp)}"
+        text += f"; {six_dof_text(coords, kp, kd)}"
     if ball_outside:
         text += ("; only motions that stay inside the box are covered: the error ball ‖e‖ ≤ e_max "
                  "leaves it (the warning says by how much)")
     return text
 
 
-def six_dof_line(result: Any, kp: float | None = None) -> str:
+def six_dof_line(result: Any, kp: float | None = None, kd: float | None = None) -> str:
     """The "6-DOF: position and orientation, coordinates …" line of a 6-DOF result, else ``""``.
 
     Parameters
@@ -923,6 +924,8 @@ def six_dof_line(result: Any, kp: float | None = None) -> str:
         :attr:`lyapforce.gains.workflow.ProblemBounds.result`.
     kp : float, optional
         k_P, N/m (adds the rotational stiffness k_P·L², N·m/rad).
+    kd : float, optional
+        k_D, N·s/m (adds the rotational damping k_D·L², N·m·s/rad).
 
     Returns
     -------
@@ -933,7 +936,7 @@ def six_dof_line(result: Any, kp: float | None = None) -> str:
         return ""
     from lyapforce.plant.bounds import six_dof_text
 
-    return six_dof_text(coords, kp)
+    return six_dof_text(coords, kp, kd)
 
 
 def rho_window_text(interval: tuple[float, float] | None) -> str:

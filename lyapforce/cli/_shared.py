@@ -116,15 +116,16 @@ def write_job_folder(job, out_dir: Path) -> list[Path]:  # noqa: ANN001 - JobRes
 
     from lyapforce.export.report_json import job_document
     from lyapforce.report import write_reports
+    from lyapforce.report.wording import first_block
 
     # The JSON is built first and written with the HTML and PDF as one unit: a failure of
     # any of the three keeps the old folder's three files as they were.
-    doc = json.dumps(job_document(job), indent=2, allow_nan=False, ensure_ascii=False)
+    doc = json.dumps(job_document(job, first_block(job)), indent=2, allow_nan=False, ensure_ascii=False)
     files = write_reports(job, out_dir, extra={REPORT_JSON: doc + "\n"})
     return [files.html, files.pdf, Path(out_dir) / REPORT_JSON]
 
 
-def region_line(roa, e_max: float | None) -> str:  # noqa: ANN001 - RegionOfAttraction
+def region_line(roa, e_max: float | None, assumed: bool = False) -> str:  # noqa: ANN001 - RegionOfAttraction
     """The headline's line on the guaranteed region of initial errors and speeds (tune, check).
 
     Parameters
@@ -133,13 +134,17 @@ def region_line(roa, e_max: float | None) -> str:  # noqa: ANN001 - RegionOfAttr
         :func:`lyapforce.analysis.attraction.region_of_attraction`.
     e_max : float
         The error radius over which Φ holds, m.
+    assumed : bool
+        e_max is the default, not the problem's: raw bounds and no workspace (said on the line,
+        as the report says it).
 
     Returns
     -------
     str
     """
+    note = " (assumed: the problem gives raw bounds, no workspace)" if assumed else ""
     return (
-        f"  guaranteed region (from V (29), ‖e‖ ≤ e_max = {num(e_max)} m): "
+        f"  guaranteed region (from V (29), ‖e‖ ≤ e_max = {num(e_max)} m{note}): "
         + guaranteed_region_text(roa, plain=True)
     )
 

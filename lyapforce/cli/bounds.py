@@ -38,7 +38,7 @@ import typer
 from lyapforce.catalogue import ARM6_BRANCHES, builtin_names
 from lyapforce.cli._common import emit_json, fail, flag_group, guarded, with_flag_groups
 from lyapforce.errors import ProofBudgetError, SingularWorkspaceError, SpecError
-from lyapforce.export.design_json import proven_bounds_document
+from lyapforce.export.design_json import no_bounds_document, proven_bounds_document
 from lyapforce.plant.bounds import DEFAULT_SAMPLES, compute_bounds
 from lyapforce.plant.robots import (
     ARM_BRANCHES,
@@ -520,9 +520,10 @@ def _run_proof(prove: Callable[[], Any], label: str, budget: dict[str, float], a
         return
     except ProofBudgetError as exc:
         # Valid proven bounds, looser than asked: reported as such, never as a full proof.
-        if as_json and exc.partial is not None:
-            emit_json(proven_bounds_document(exc.partial, complete=False, error=str(exc)))
         text = str(exc).replace(BUDGET_HINT, "raise --time-limit or --max-boxes, loosen --tol, or shrink the box")
+        if as_json:  # the best bounds proved so far, or a document saying there are none yet
+            emit_json(proven_bounds_document(exc.partial, complete=False, error=str(exc))
+                      if exc.partial is not None else no_bounds_document(text))
         fail(text, EXIT_PROOF_INCOMPLETE)
         return
     if as_json:

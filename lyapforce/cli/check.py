@@ -219,7 +219,7 @@ def render_headline(  # noqa: ANN001 - lazily imported types
     if res.certified and region is not None:
         from lyapforce.cli._shared import region_line
 
-        lines.append(region_line(*region))
+        lines.append(region_line(*region))  # (region, e_max, whether e_max is assumed)
     if not res.certified:
         if lin is not None:  # without a stiffness range, the linearised paragraph says how to get it
             lines.append(
@@ -281,8 +281,9 @@ def check_command(
         if problem is not None and res.certified:  # the problem file gives the task and e_max
             from lyapforce.gains.region import problem_region
 
-            region = problem_region(prob, gains, bounds)
-        covers = None if pb is None else coverage_text(pb.result, gains.kp, pb.ball_outside)
+            found = problem_region(prob, gains, bounds)
+            region = None if found is None else (*found, prob.workspace is None)
+        covers = None if pb is None else coverage_text(pb.result, gains.kp, pb.ball_outside, kd=gains.kd)
         typer.echo(render_headline(res, lin, stiffness, kind=kind, problem=problem, region=region, covers=covers))
         typer.echo("")
         six = pb is not None and pb.result.coordinates is not None

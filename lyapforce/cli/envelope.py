@@ -81,7 +81,7 @@ def envelope_command(
     ks = env.k_max_sampled
     rows = [
         ("gains", design_gains_text(choice)),
-        *([("model", six)] if (six := six_dof_line(choice.bounds.result, choice.gains.kp)) else []),
+        *([("model", six)] if (six := six_dof_line(choice.bounds.result, choice.gains.kp, choice.gains.kd)) else []),
         ("largest k, continuous loop", _limit(env.k_max_continuous, "N/m", "unbounded (stable at every k > 0)")),
         ("largest k, digital loop", _limit(ks.k_max, "N/m", ks.status.value)),
         ("  loop covered", env.k_max_sampled_scope()),

@@ -134,9 +134,25 @@ def export_command(
         run = design(prob, given or None, show_progress=False if quiet else None)
     ctrl = controller_export(run, forced=force, digital=exp.digital, delay_in_interface=delay_in_interface)
     if not ctrl.certified and not force:
-        fail(f"not exported: the gains are not certified ({ctrl.verdict}). Run `lyapforce check` for why, "
-             "`lyapforce tune` for certified gains, or give --force to export them marked as not "
+        why = ("`lyapforce envelope` with the same gains shows the digital loop's largest stable sample "
+               "period" if ctrl.theorem_certified else "Run `lyapforce check` with the same gains for why")
+        fail(f"not exported: the gains are not certified ({ctrl.verdict}). {why}; "
+             "`lyapforce tune` gives certified gains, or give --force to export them marked as not "
              "certified in every file.", code=EXIT_NOT_CERTIFIED)
+    req = run.envelope_requirement
+    if req is not None and not req.met:
+        # the law moves x_d at the ramp speed it is exported with: the envelope says it bounces there
+        a = req.approach
+        upto = ("no bounce-free approach" if a.speed_max is None else f"bounce-free only up to {a.speed_max:.4g} m/s"
+                + ("" if not a.failure else f"; above it: {a.failure}"))
+        what = (f"the approach at {req.approach_speed:g} m/s is not bounce-free for these gains ({upto}, "
+                f"{a.integral} integral, on the envelope's scan)" if req.approach_speed is not None else
+                f"no approach keeps the peak force within design.max_force = {req.max_force:g} N ({upto})")
+        if not force:
+            fail(f"not exported: {what}. Lower controller.approach_speed_limit (the set point's ramp speed the "
+                 "exported law uses), let `lyapforce tune` design for it (design.approach_speed), or give "
+                 "--force.", code=EXIT_NOT_CERTIFIED)
+        typer.echo(f"warning: exported with --force although {what}.", err=True)
     paths = exp.write(ctrl, out)
     if not ctrl.certified:
         typer.echo("warning: exported NOT certified gains (--force); every file says so.", err=True)

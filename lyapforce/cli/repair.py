@@ -33,6 +33,7 @@ from lyapforce.export.design_json import repair_document
 from lyapforce.gains.synthesis import REPAIR_DISTANCE, RepairResult, repair
 from lyapforce.gains.workflow import problem_bounds
 from lyapforce.presentation.format import prose
+from lyapforce.spec import GainLimits
 from lyapforce.status import BoundsKind
 
 __all__ = ["register", "render_repair", "repair_command"]
@@ -45,7 +46,29 @@ def _symbols(text: str) -> str:
     return re.sub(r"(?<=\w)-(?=k)", " − ", text)
 
 
-def render_repair(res: RepairResult, kind: BoundsKind = BoundsKind.GIVEN) -> str:
+def _why_changed(res: RepairResult, limits: GainLimits | None, robustness: float) -> str:
+    """Why certified gains were changed: the limits they lie outside, or the robustness asked."""
+    if not res.original_check.certified or not any(c.changed for c in res.changes):
+        return ""
+    out = []
+    unit = {key: u for key, _, u in GAIN_TEXT}
+    if limits is not None:
+        for c in res.changes:
+            r = getattr(limits, c.name)
+            if c.before > r.hi:
+                out.append(f"{r.name}.max = {num(r.hi, unit[c.name])}")
+            elif c.before < r.lo:
+                out.append(f"{r.name}.min = {num(r.lo, unit[c.name])}")
+    if out:
+        return f"  changed although certified: outside the limits ({', '.join(out)})"
+    if robustness > 1.0:
+        return (f"  changed although certified: certified for the bounds, not for λ_M and Φ × {robustness:g} "
+                "(design.robustness_min, --robustness)")
+    return ""
+
+
+def render_repair(res: RepairResult, kind: BoundsKind = BoundsKind.GIVEN, limits: GainLimits | None = None,
+                  robustness: float = 1.0) -> str:
     """Human-readable summary of a :class:`~lyapforce.gains.synthesis.RepairResult`.
 
     Parameters
@@ -54,6 +77,10 @@ def render_repair(res: RepairResult, kind: BoundsKind = BoundsKind.GIVEN) -> str
         The result.
     kind : BoundsKind
         How the bounds were obtained (said on the bounds line, as ``tune`` says it).
+    limits : GainLimits, optional
+        The limits repaired into (to say why certified gains changed).
+    robustness : float
+        The robustness factor repaired for (likewise).
 
     Returns
     -------
@@ -65,6 +92,9 @@ def render_repair(res: RepairResult, kind: BoundsKind = BoundsKind.GIVEN) -> str
         f"given gains: {'certified' if before.certified else 'NOT certified'}"
         + ("" if before.certified else f" ({prose(before.reason.split(';')[0])})"),
     ]
+    why = _why_changed(res, limits, robustness)
+    if why:
+        lines.append(why)
     if res.note:
         lines.append(res.note)
     lines += ["", "gain   before          after           relative change"]
@@ -130,8 +160,8 @@ def repair_command(
     if as_json:
         emit_json(repair_document(res, bounds, kind, pb))
     else:
-        typer.echo(render_repair(res, kind))
-        line = "" if pb is None else six_dof_line(pb.result, res.gains.kp)
+        typer.echo(render_repair(res, kind, limits, 1.0 if robustness is None else robustness))
+        line = "" if pb is None else six_dof_line(pb.result, res.gains.kp, res.gains.kd)
         if line:  # 6-DOF: the rotational stiffness of the repaired gains
             typer.echo(line)
 

@@ -15,6 +15,7 @@ from typing import Annotated
 import typer
 
 from lyapforce.cli._common import (
+    EXIT_NOT_MET,
     Overrides,
     ProblemArg,
     QuietFlag,
@@ -127,7 +128,7 @@ def report_command(
 
         files = write_report_files(job, html=html, pdf=pdf)
         paths = [p for p in (files.html, files.pdf) if p is not None]
-    from lyapforce.report.wording import first_block_text
+    from lyapforce.report.wording import first_block, first_block_text
 
     page = next((p for p in paths if p.suffix in (".html", ".htm")), None)
     # the verdict and its answers, as `tune --report` prints them (the 6-DOF model line included)
@@ -136,6 +137,8 @@ def report_command(
     if not quiet:
         for path in paths:
             typer.echo(f"wrote {path}")
+    if not first_block(job)["met"]:
+        raise typer.Exit(EXIT_NOT_MET)  # as `tune --report`: a required answer of the first block fails
 
 
 def register(app: typer.Typer) -> None:

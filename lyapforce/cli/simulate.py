@@ -421,6 +421,7 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: 
     if T > 0 and T != prob.simulation.sample_period and not quiet:
         typer.echo(f"note: the gains were checked at the problem's T = {num(prob.simulation.sample_period)} s; "
                    f"this run holds the law's torque over T = {num(T)} s ({loop_text})", err=True)
+    _build_c_core(quiet)
     with stage(f"simulate: 6-DOF {run.scenario} run, {controller} controller", quiet):
         res = simulate_arm6(prob, choice.gains, duration=duration, sample_period=T, substeps=1,
                             controller=controller, scenario=run.scenario, sensor=sensor, rho=choice.rho)
@@ -430,7 +431,7 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: 
 
         save_figure(simulation_figure([trace_of6(res)], title=f"6-DOF {run.scenario} run, {controller} controller"),
                     run.plot)
-    line = six_dof_line(choice.bounds.result, choice.gains.kp)
+    line = six_dof_line(choice.bounds.result, choice.gains.kp, choice.gains.kd)
     if loop_text:
         loop_text += _law_line(prob, controller)
     if json_out:
@@ -463,7 +464,7 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: 
             ("diverged", "yes" if s.diverged else "no"),
             ("simulated / wall time", f"{s.duration:.4g} s / {s.wall_time:.3g} s "
                                       f"(real-time factor {s.real_time_factor:.3g}, "
-                                      f"{'the compiled core' if s.engine == Engine.COMPILED else 'the Python loop'})"),
+                                      f"{_engine_text(s)})"),
         ]),
     ]))
     if choice.note:

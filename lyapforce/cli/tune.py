@@ -75,11 +75,11 @@ def render_headline(run: Design, roa=None, e_max: float | None = None, report: P
     lines = [
         f"verdict: {'CERTIFIED' if run.certified else 'NOT certified'} — {scope.describe()}",
     ]
-    covers = coverage_text(run.bounds.result, run.gains.kp, run.bounds.ball_outside)
+    covers = coverage_text(run.bounds.result, run.gains.kp, run.bounds.ball_outside, kd=run.gains.kd)
     if covers is not None:
         lines.append(f"  covers: {covers}")
     if roa is not None:
-        lines.append(region_line(roa, e_max))
+        lines.append(region_line(roa, e_max, assumed=run.problem.workspace is None))
     lines.append(
         "  assumptions: contact permanent, force integral starting at zero, B varying within the "
         f"bounds ({run.bounds.kind}), continuous-time theorem"
@@ -165,7 +165,7 @@ def render_tune(run: Design, region=None, report: Path | None = None, *,  # noqa
         *([render_headline(run, roa, e_max, report), ""] if headline else []),
         f"problem: {run.problem.name}",
         f"bounds ({run.bounds.kind}): {bounds_text(b)}; stiffness k in [{num(kmin)}, {num(kmax)}] N/m",
-        *_bounds_note(run.bounds.kind),
+        *_bounds_note(run.bounds.kind, run.problem.six_dof),
         "",
         "gains (certified):",
         *(f"  {label} = {num(getattr(g, key)):>12} {unit:<7} limits {_range_text(run, key)}"
@@ -201,11 +201,13 @@ def _range_text(run: Design, key: str) -> str:
     return text
 
 
-def _requirement_text(req: Any) -> str:
-    """``max_force 150 N, approach_speed 0.5 m/s`` of an envelope requirement."""
-    parts = [f"max_force {num(req.max_force, 'N')}" if req.max_force is not None else "",
-             f"approach_speed {num(req.approach_speed, 'm/s')}"
-             if req.approach_speed is not None else ""]
+def _requirement_text(req: Any, source: str | None = None) -> str:
+    """``max_force 150 N, approach_speed 0.5 m/s`` of an envelope requirement (the speed named by
+    its ``source`` field when that is the set point's ramp)."""
+    speed = ("" if req.approach_speed is None else
+             f"the set point's ramp at {num(req.approach_speed, 'm/s')} (controller.approach_speed_limit)"
+             if source == "controller.approach_speed_limit" else f"approach_speed {num(req.approach_speed, 'm/s')}")
+    parts = [f"max_force {num(req.max_force, 'N')}" if req.max_force is not None else "", speed]
     return ", ".join(p for p in parts if p) or "a bounce-free approach"
 
 
@@ -214,7 +216,10 @@ def _requirement_lines(run: Design) -> list[str]:
     req = run.envelope_requirement
     if req is None:
         return []
-    head = f"design requirement {'met' if req.met else 'NOT met'}: {_requirement_text(req)}"
+    from lyapforce.gains.requirement import requirement_speed_source
+
+    source = requirement_speed_source(run.problem)
+    head = f"design requirement {'met' if req.met else 'NOT met'}: {_requirement_text(req, source)}"
     if req.changed_limits:
         head += (" (limits narrowed to meet it: " + ", ".join(req.changed_limits)
                  + "; the problem file's limits are unchanged)")
@@ -227,15 +232,20 @@ def _requirement_lines(run: Design) -> list[str]:
            + (f", peak force {num(a.peak_force, 'N', 4)}" if a.peak_force is not None else "")
            + (f", impact at {num(a.impact_speed, 'm/s', 4)}" if a.impact_speed is not None
               else ""))
-    return [head, f"  envelope of these gains: {got} ({a.integral} integral; {req.tries} "
-                  f"design(s) tried)"]
+    lines = [head, f"  envelope of these gains: {got} ({a.integral} integral; {req.tries} "
+                   f"design(s) tried)"]
+    if not req.met:
+        lines.append("  the controller would move its set point faster than these gains approach without a "
+                     "bounce: lower controller.approach_speed_limit, or set design.approach_speed (and "
+                     "design.max_force) for tune to design for it (exit code 1)")
+    return lines
 
 
-def _bounds_note(kind: BoundsKind) -> list[str]:
+def _bounds_note(kind: BoundsKind, six_dof: bool = False) -> list[str]:
     """A warning line when the bounds the certificate rests on are not given or proved."""
     if kind.proved:
         return []
-    return [f"NOTE: these bounds are a {kind}, not proved. {kind.describe()}"]
+    return [f"NOTE: these bounds are a {kind}, not proved. {kind.describe_for(six_dof)}"]
 
 
 @guarded
@@ -300,6 +310,10 @@ def tune_command(
         )
         if not first_block(job)["met"]:
             raise typer.Exit(EXIT_NOT_MET)  # a required answer of the first block fails: "not met"
+    req = run.envelope_requirement
+    if req is not None and not req.met:
+        # certified, but the set point's ramp is faster than the gains' bounce-free approach
+        raise typer.Exit(EXIT_NOT_MET)
 
 
 def write_tune_report(

@@ -133,7 +133,11 @@ def _bounds() -> dict[str, Any]:
                             error={"type": "string"})
     proof["if"] = {"properties": {"complete": {"const": False}}}
     proof["then"] = {"required": ["error"]}
-    return {"anyOf": [dataclass_schema(BoundsResult), proof]}
+    # a proof whose budget ran out before any bound was proved (no_bounds_document)
+    none_yet = {"type": "object", "required": ["complete", "bounds_proved", "error"],
+                "properties": {"complete": {"const": False}, "bounds_proved": {"const": False},
+                               "error": {"type": "string"}}, "additionalProperties": False}
+    return {"anyOf": [dataclass_schema(BoundsResult), proof, none_yet]}
 
 
 def _check() -> dict[str, Any]:
@@ -169,12 +173,15 @@ def _requirement() -> dict[str, Any]:
 
 
 def _tune() -> dict[str, Any]:
+    from lyapforce.analysis.attraction import RegionOfAttraction
     from lyapforce.analysis.conditions import Margins
     from lyapforce.gains.synthesis import TuneResult
     from lyapforce.spec import GainLimits
 
     t = dataclass_schema(TuneResult)["properties"]
+    region = nullable(with_properties(dataclass_schema(RegionOfAttraction), empty={"type": "boolean"}))
     return _merged(_design(), obj({
+        "guaranteed_region": region,
         "decay_rate_scope": scope_schema(), "margins": dataclass_schema(Margins),
         "limits": dataclass_schema(GainLimits), "limits_used": dataclass_schema(GainLimits),
         "requirement": _requirement(),

@@ -328,7 +328,7 @@ def _scope_lines(design: Any, T: float) -> tuple[str, ...]:
     if coords is not None:
         from lyapforce.plant.bounds import six_dof_text
 
-        lines.append(six_dof_text(coords, float(design.gains.kp)))
+        lines.append(six_dof_text(coords, float(design.gains.kp), float(design.gains.kd)))
     if env.stiffness_min is not None:
         lines.append(f"environment stiffness k in [{env.stiffness_min:.6g}, {env.stiffness_max:.6g}] N/m "
                      f"(plane normal n = {list(env.normal)}, through {list(env.point)})")
@@ -433,8 +433,12 @@ def controller_export(design: Any, *, forced: bool = False, m: int | None = None
                        "R0": [float(v) for v in np.asarray(R0).ravel()]}
     f_dn = float(task.force)
     certified = bool(design.certified) and design.sample_period is not SamplePeriodStatus.VIOLATED
-    verdict = ("CERTIFIED" if design.certified else "NOT certified") + " by the theorem's conditions (41)-(43)"
-    verdict += f"; sample period {design.sample_period}"
+    if certified or not design.certified:
+        verdict = ("CERTIFIED" if certified else "NOT certified") + " by the theorem's conditions (41)-(43)"
+        verdict += f"; sample period {design.sample_period}"
+    else:  # the conditions hold, the digital loop at T does not: one verdict, not two that disagree
+        verdict = (f"NOT certified for this digital loop: the sample period is {design.sample_period} "
+                   "(the theorem's conditions (41)-(43) hold, for continuous time)")
     b = design.plant
     return ControllerExport(
         m=m, kp=float(design.gains.kp), kd=float(design.gains.kd), kf=float(design.gains.kf),

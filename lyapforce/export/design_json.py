@@ -18,7 +18,8 @@ from lyapforce.spec import to_dict
 from lyapforce.status import LINEAR_SEARCH_ANY_SPD
 
 __all__ = ["design_json", "bounds_json", "requirement_json", "tune_json", "check_document", "repair_document",
-           "envelope_document", "simulation_document", "campaign_document", "proven_bounds_document"]
+           "envelope_document", "simulation_document", "campaign_document", "proven_bounds_document",
+           "no_bounds_document"]
 
 
 def design_json(run: Any) -> dict[str, Any]:
@@ -51,18 +52,18 @@ def design_json(run: Any) -> dict[str, Any]:
         "scope": theorem_scope(run.bounds.kind, certified=run.certified).document(),
         "sample_period_status": str(run.sample_period),
         "sampled": None if run.sampled is None else to_dict(run.sampled),
-        **_six_dof_json(run.bounds, run.gains.kp),
+        **_six_dof_json(run.bounds, run.gains.kp, run.gains.kd),
     }
 
 
-def _six_dof_json(pb: Any, kp: float | None) -> dict[str, Any]:
+def _six_dof_json(pb: Any, kp: float | None, kd: float | None = None) -> dict[str, Any]:
     """``{"six_dof": …}`` for a 6-DOF design (coordinates, L, R₀, k_P·L² in N·m/rad), else ``{}``."""
     coords = getattr(pb.result, "coordinates", None) if pb is not None else None
     if coords is None:
         return {}
     from lyapforce.plant.bounds import six_dof_document
 
-    return {"six_dof": six_dof_document(coords, kp)}
+    return {"six_dof": six_dof_document(coords, kp, kd)}
 
 
 def bounds_json(pb: Any) -> dict[str, Any]:
@@ -147,8 +148,10 @@ def tune_json(run: Any) -> dict:
     """The JSON document of ``lyapforce tune --json`` for a tuned design.
 
     The keys of :func:`design_json` (``bounds.kind`` says how the
-    bounds were obtained), then the design's own: rates, margins, limits, objective, solver
-    statistics and the certificate checks.
+    bounds were obtained), then the design's own: the guaranteed region of V (29) in the error
+    ball (``guaranteed_region``: its ``empty`` says when it holds no initial condition; null when there is
+    no certificate), rates, margins, limits, objective, solver statistics and the certificate
+    checks.
 
     Parameters
     ----------
@@ -159,10 +162,15 @@ def tune_json(run: Any) -> dict:
     -------
     dict
     """
+    from lyapforce.gains.region import guaranteed_region
+
     r = run.tuned
     assert r is not None, "tune_json shows a tuned design"
+    region = guaranteed_region(run)
     return {
         **design_json(run),
+        # the initial conditions V (29) guarantees in the ball ‖e‖ <= e_max (``empty`` says when none)
+        "guaranteed_region": None if region is None else {**to_dict(region[0]), "empty": bool(region[0].empty)},
         "decay_rate_scope": LINEAR_SEARCH_ANY_SPD.document(),
         "force_rate": r.force_rate,
         "force_rate_max": r.force_rate_max,
@@ -222,7 +230,7 @@ def check_document(res: Any, kind: Any, pb: Any = None, lin: Any = None, *,
     else:
         doc["bounds"].update(proven=kind.proved, branches=[], extreme_branches=dict.fromkeys(
             ("lambda_min", "lambda_max", "phi", "sigma_min_J")))
-    doc.update(_six_dof_json(pb, res.gains.kp))  # 6-DOF: coordinates, k_P·L² N·m/rad
+    doc.update(_six_dof_json(pb, res.gains.kp, res.gains.kd))  # 6-DOF: coordinates, k_P·L² N·m/rad
     doc["linearized"] = None if lin is None else to_dict(lin)
     doc["scope"] = theorem_scope(kind, certified=res.certified).document()
     doc["robustness_rho"] = robustness_rho(res)
@@ -264,7 +272,7 @@ def repair_document(res: Any, bounds: Any, kind: Any, pb: Any = None) -> dict:
     coords = None if pb is None else getattr(pb.result, "coordinates", None)
     if coords is not None:  # 6-DOF: the coordinates the bounds (and so the repaired gains) are in
         doc["bounds"]["coordinates"] = coords
-        doc["coordinates_text"] = six_dof_text(coords, res.gains.kp)
+        doc["coordinates_text"] = six_dof_text(coords, res.gains.kp, res.gains.kd)
     return doc
 
 
@@ -289,7 +297,7 @@ def envelope_document(env: Any, choice: Any) -> dict:
     out = env.to_dict()
     out["gain_source"] = choice.source
     out["certified"] = choice.certified
-    out.update(_six_dof_json(choice.bounds, choice.gains.kp))
+    out.update(_six_dof_json(choice.bounds, choice.gains.kp, choice.gains.kd))
     return out
 
 
@@ -321,7 +329,7 @@ def simulation_document(choice: Any, res: Any) -> dict:
         from lyapforce.plant.bounds import six_dof_text
 
         coords = getattr(choice.bounds.result, "coordinates", None)
-        out["coordinates_text"] = "" if coords is None else six_dof_text(coords, choice.gains.kp)
+        out["coordinates_text"] = "" if coords is None else six_dof_text(coords, choice.gains.kp, choice.gains.kd)
     if choice.note:
         out["note"] = choice.note
     return out
@@ -347,6 +355,22 @@ def campaign_document(choice: Any, res: Any) -> dict:
     dict
     """
     return {**design_json(choice), **to_dict(res)}
+
+
+def no_bounds_document(error: str) -> dict:
+    """The JSON document of ``lyapforce bounds --proof --json`` whose budget ran out before any
+    bound was proved (no partial result): ``complete`` and ``bounds_proved`` false, and why.
+
+    Parameters
+    ----------
+    error : str
+        The budget error's message.
+
+    Returns
+    -------
+    dict
+    """
+    return {"complete": False, "bounds_proved": False, "error": error}
 
 
 def proven_bounds_document(result: Any, *, complete: bool, error: str | None = None) -> dict:

@@ -52,7 +52,7 @@ def _scope_doc(scope: Scope | None) -> dict[str, Any] | None:
     return None if scope is None else scope.document()
 
 
-def job_document(job: JobResult) -> dict[str, Any]:
+def job_document(job: JobResult, answers: dict[str, Any] | None = None) -> dict[str, Any]:
     """The machine-readable job result written as ``report.json`` (schema: :func:`job_document_schema`).
 
     Keys: ``schema_version``, ``dof`` (3, or 6 for the whole arm in x = (p, L·φ)), ``six_dof`` (a
@@ -70,12 +70,18 @@ def job_document(job: JobResult) -> dict[str, Any]:
     result with its ``scope``), ``region_of_attraction`` (with its scope), ``envelope`` (the
     three numbers ``k_max_continuous``, ``k_max_sampled`` in N/m and ``approach_speed_max`` in
     m/s, the summary line, the details and the nonlinear checks, with its ``scope``; null when
-    it could not be computed), ``versions``, ``notes``.
+    it could not be computed), ``versions``, ``notes``, and ``answers``: the first block of the
+    report and of the command line (its headline, whether every answer passes, ``ok``, and
+    whether every answer the problem requires does, ``met``, which sets the exit code; each
+    answer's question, ✓/✗ mark, ``ok``, text and ``required``), or null when not given.
 
     Parameters
     ----------
     job : JobResult
         The computed job.
+    answers : dict, optional
+        :func:`lyapforce.report.wording.first_block` of the job (the report layer's, given by
+        the writer of the report folder).
 
     Returns
     -------
@@ -167,7 +173,7 @@ def job_document(job: JobResult) -> dict[str, Any]:
         "dof": 6 if coords is not None else 3,
         # the coordinates x = (p, L·φ), L, R₀, the rotational stiffness k_P·L² and the line every
         # 6-DOF output carries; null for the 3-coordinate model
-        "six_dof": None if coords is None else six_dof_document(coords, d.gains.kp),
+        "six_dof": None if coords is None else six_dof_document(coords, d.gains.kp, d.gains.kd),
         "problem": to_dict(job.problem),
         "source": job.source,
         "command": job.command,
@@ -199,6 +205,11 @@ def job_document(job: JobResult) -> dict[str, Any]:
         "envelope": envelope,
         "versions": dict(job.versions),
         "notes": list(job.notes),
+        "answers": None if answers is None else {
+            "headline": answers["headline"], "ok": bool(answers["ok"]), "met": bool(answers["met"]),
+            "model": answers.get("model") or "",
+            "lines": [{"question": ln["question"], "mark": ln["mark"], "ok": ln["ok"], "answer": ln["answer"],
+                       "required": bool(ln["required"])} for ln in answers["lines"]]},
     }
     return to_dict(doc)
 
@@ -282,6 +293,12 @@ def job_document_schema() -> dict[str, Any]:
         "envelope": {"anyOf": [envelope, {"type": "null"}]},
         "versions": {"type": "object", "additionalProperties": {"type": "string"}},
         "notes": {"type": "array", "items": {"type": "string"}},
+        "answers": nullable(obj({
+            "headline": {"type": "string"}, "ok": {"type": "boolean"}, "met": {"type": "boolean"},
+            "model": {"type": "string"},
+            "lines": {"type": "array", "items": obj({
+                "question": {"type": "string"}, "mark": {"type": "string"}, "ok": {"type": ["boolean", "null"]},
+                "answer": {"type": "string"}, "required": {"type": "boolean"}})}})),
     })
     return {
         "$schema": DRAFT,

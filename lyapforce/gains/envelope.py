@@ -227,11 +227,17 @@ class Envelope:
     def approach_scope(self) -> str:
         """What ``approach_speed_max`` is: the set-point speed from the start offset."""
         a = self.approach
-        vi = ("" if a.impact_speed is None else
-              f"; at that speed the arm hits the surface at up to {a.impact_speed:.4g} m/s")
+        if a.impact_speed is None:
+            vi = ""
+        elif a.speed_max is not None and abs(a.impact_speed - a.speed_max) <= 1e-3 * a.speed_max:
+            # the arm has caught up with the set point before the surface: the two speeds agree
+            vi = (f"; at that speed the arm has caught up with the set point before the surface and "
+                  f"hits it at the same speed, {a.impact_speed:.4g} m/s")
+        else:
+            vi = f"; at that speed the arm hits the surface at up to {a.impact_speed:.4g} m/s"
         return (f"speed of the position set point moving into the surface from rest "
-                f"{a.start_offset * 1e3:.4g} mm off it (simulation.start_offset), not the impact "
-                f"speed{vi}; worst case over k in [k_min, k_max] and β in [λ_m, λ_M], "
+                f"{a.start_offset * 1e3:.4g} mm off it (simulation.start_offset), which the impact "
+                f"speed may differ from{vi}; worst case over k in [k_min, k_max] and β in [λ_m, λ_M], "
                 f"{a.integral} integral")
 
     def k_max_sampled_scope(self) -> str:

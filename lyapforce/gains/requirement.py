@@ -17,6 +17,7 @@ from lyapforce.status import EnvelopeStatus
 __all__ = [
     "EnvelopeRequirement",
     "requirement_speed",
+    "requirement_speed_source",
     "check_requirement",
     "meet_requirement",
 ]
@@ -55,7 +56,12 @@ class EnvelopeRequirement:
 
 
 def requirement_speed(problem: Problem) -> float | None:
-    """The approach speed a problem requires: ``design.approach_speed`` or the set-point limit.
+    """The approach speed a problem requires: the faster of ``design.approach_speed`` and the
+    set point's ramp speed ``controller.approach_speed_limit``, those that are set.
+
+    The controller moves its set point at ``controller.approach_speed_limit`` (the exported law
+    does too), so a design must approach without a bounce at that speed whatever
+    ``design.approach_speed`` asks; a faster ``design.approach_speed`` asks for margin.
 
     Parameters
     ----------
@@ -65,10 +71,31 @@ def requirement_speed(problem: Problem) -> float | None:
     Returns
     -------
     float or None
-        m/s.
+        m/s; None when neither is set.
     """
-    v = problem.design.approach_speed
-    return v if v is not None else problem.controller.approach_speed_limit
+    speeds = [v for v in (problem.design.approach_speed, problem.controller.approach_speed_limit) if v is not None]
+    return max(speeds) if speeds else None
+
+
+def requirement_speed_source(problem: Problem) -> str | None:
+    """Which field :func:`requirement_speed` comes from: ``"design.approach_speed"`` or
+    ``"controller.approach_speed_limit"`` (the set point's ramp; the ramp when they are equal).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+
+    Returns
+    -------
+    str or None
+        None when neither is set.
+    """
+    v = requirement_speed(problem)
+    if v is None:
+        return None
+    return ("controller.approach_speed_limit" if problem.controller.approach_speed_limit == v
+            else "design.approach_speed")
 
 
 def _approach_of(problem: Problem, gains: Gains, plant: PlantBounds) -> ApproachLimit:
@@ -79,7 +106,9 @@ def _approach_of(problem: Problem, gains: Gains, plant: PlantBounds) -> Approach
 def _meets(a: ApproachLimit, v_req: float | None) -> bool:
     if a.speed_max is None:
         return False
-    return v_req is None or a.status is EnvelopeStatus.ABOVE_RANGE or a.speed_max >= v_req
+    # a design that passes the whole scan meets speeds up to the scan's top only (speed_max is
+    # then the fastest speed scanned): nothing faster was run
+    return v_req is None or a.speed_max >= v_req
 
 
 def check_requirement(problem: Problem, gains: Gains, plant: PlantBounds) -> EnvelopeRequirement:
@@ -162,15 +191,19 @@ def meet_requirement(first: Any, redesign: Any) -> tuple[Any, EnvelopeRequiremen
     a = best[2].approach
     got = ("no bounce-free approach at all" if a.speed_max is None
            else f"at most {a.speed_max:.3g} m/s")
+    if a.status is EnvelopeStatus.ABOVE_RANGE:
+        why = (f"bounce-free at every speed scanned, up to {a.speed_max:.3g} m/s, the fastest the "
+               "envelope scans; faster approaches are not analysed")
+    else:
+        why = f"best found: {got}; above it: {a.failure}"
     want = "a bounce-free approach" if v_req is None else f"an approach at {v_req:g} m/s"
     mf = problem.design.max_force
     raise InfeasibleError(
         f"no certified gains within the limits give {want}"
         + (f" with a peak force <= design.max_force = {mf:g} N" if mf is not None else "")
-        + f" ({problem.controller.integral} integral; best found: {got}; above it: "
-        f"{a.failure}).",
-        blocking=("design.max_force", "design.approach_speed", "limits.kd.max", "limits.ki.min",
-                  "controller.integral"),
+        + f" ({problem.controller.integral} integral; {why}).",
+        blocking=("design.max_force", "design.approach_speed", "controller.approach_speed_limit",
+                  "limits.kd.max", "limits.ki.min", "controller.integral"),
         suggestion=_requirement_hint(problem),
     )
 
@@ -178,7 +211,9 @@ def meet_requirement(first: Any, redesign: Any) -> tuple[Any, EnvelopeRequiremen
 def _requirement_hint(problem: Problem) -> str:
     """What to try, naming only settings that exist and are not already at the advised value."""
     tries = []
-    if problem.design.approach_speed is not None:
+    if requirement_speed_source(problem) == "controller.approach_speed_limit":
+        tries.append("lower controller.approach_speed_limit (the set point's ramp speed)")
+    elif problem.design.approach_speed is not None:
         tries.append("lower design.approach_speed")
     if problem.design.max_force is not None:
         tries.append("raise design.max_force")

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Mapping
+from contextvars import ContextVar
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
@@ -55,6 +56,10 @@ __all__ = [
 
 #: Names of the gains of the law (16), as in :class:`lyapforce.spec.Gains`.
 GAIN_NAMES = ("kp", "kd", "kf", "ki")
+#: Set while :func:`_design_for_envelope` makes the designs its requirement accepts or rejects:
+#: they are designed without it (the set point's ramp speed, which is part of it, cannot be
+#: taken out of the problem: the loop's description names it).
+_WITHOUT_REQUIREMENT: ContextVar[bool] = ContextVar("lyapforce_design_without_requirement", default=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -335,6 +340,8 @@ def _given_gains(problem: Problem, gains: Gains | Mapping[str, float] | None) ->
         raise SpecError("gains", f"unknown gain(s) {', '.join(unknown)}; use {', '.join(GAIN_NAMES)}.")
     if not gains:
         return _given_gains(problem, None)
+    if set(gains) == set(GAIN_NAMES):  # all four: nothing to complete, so nothing is tuned
+        return Gains(**{k: float(gains[k]) for k in GAIN_NAMES}), GainSource.GIVEN
     return None, GainSource.GIVEN  # partial: completed from the base design by design()
 
 
@@ -469,7 +476,11 @@ def _restored(problem: Problem, bounds: ProblemBounds, kept: Any) -> Design | No
 def _design(problem: Problem, gains: Gains | Mapping[str, float] | None, bounds: ProblemBounds,
             sample_period: bool, solver: str) -> Design:
     """:func:`design` once the bounds are known (its steps 2–3)."""
-    if problem.design.max_force is not None or problem.design.approach_speed is not None:
+    if not _WITHOUT_REQUIREMENT.get() and (
+            problem.design.max_force is not None or problem.design.approach_speed is not None
+            or problem.controller.approach_speed_limit is not None):
+        # the set point's ramp speed is a requirement too (the controller moves x_d at it): alone,
+        # it is checked, not designed for (tune says when it fails; export refuses it)
         return _design_for_envelope(problem, gains, bounds, sample_period, solver)
     chosen, source = _given_gains(problem, gains)
     completed: tuple[tuple[str, str], ...] = ()
@@ -547,22 +558,31 @@ def _design_for_envelope(
     solver: str,
 ) -> Design:
     """The envelope requirement rule: tuned gains must meet ``design.max_force`` and
-    ``design.approach_speed`` (:func:`lyapforce.gains.requirement.meet_requirement`); given ones are
-    checked (:func:`lyapforce.gains.requirement.check_requirement`)."""
+    ``design.approach_speed`` (:func:`lyapforce.gains.requirement.meet_requirement`), at the
+    faster of ``design.approach_speed`` and the set point's ramp speed; given ones, and tuned
+    ones when only the ramp speed is set, are checked
+    (:func:`lyapforce.gains.requirement.check_requirement`: ``envelope_requirement.met``)."""
     from lyapforce.gains.requirement import check_requirement, meet_requirement
 
+    # the designs without the requirement (the set point's ramp speed, part of it, stays in the
+    # problem: only the approach depends on it, and the loop's description names it)
     plain = replace(problem, design=replace(problem.design, max_force=None, approach_speed=None))
-    base = replace(design(plain, gains, bounds=bounds, sample_period=sample_period, solver=solver),
-                   problem=problem)
-    if base.source is not GainSource.TUNED:
-        return replace(base, envelope_requirement=check_requirement(problem, base.gains, base.plant))
+    inner = _WITHOUT_REQUIREMENT.set(True)
+    try:
+        base = replace(design(plain, gains, bounds=bounds, sample_period=sample_period, solver=solver,
+                              keep=False), problem=problem)  # kept once, with its requirement, by the caller
+        asked = problem.design.max_force is not None or problem.design.approach_speed is not None
+        if base.source is not GainSource.TUNED or not asked:
+            return replace(base, envelope_requirement=check_requirement(problem, base.gains, base.plant))
 
-    def redesign(limits: object) -> Design:
-        d = design(replace(plain, limits=limits), bounds=bounds, sample_period=sample_period, keep=False,
-                   solver=solver)
-        return replace(d, problem=problem)
+        def redesign(limits: object) -> Design:
+            d = design(replace(plain, limits=limits), bounds=bounds, sample_period=sample_period, keep=False,
+                       solver=solver)
+            return replace(d, problem=problem)
 
-    d, req = meet_requirement(base, redesign)
+        d, req = meet_requirement(base, redesign)
+    finally:
+        _WITHOUT_REQUIREMENT.reset(inner)
     return replace(d, envelope_requirement=req)
 
 

@@ -158,6 +158,8 @@ def _problem_rows(job: JobResult) -> dict[str, list[dict[str, str]]]:
              "value": f"{fmt_vec(p.task.orientation or (0.0, 0.0, 0.0))} rad"},
             {"label": "rotational stiffness k_P·L² near φ = φ_d",
              "value": f"{fmt(job.design.gains.kp * c.length_scale ** 2)} N·m/rad"},
+            {"label": "rotational damping k_D·L² near φ = φ_d",
+             "value": f"{fmt(job.design.gains.kd * c.length_scale ** 2)} N·m·s/rad"},
         ]
     out["Design and simulation"] = [
         {"label": "required robustness factor γ_min", "value": fmt(p.design.robustness_min)},
@@ -288,8 +290,10 @@ def _beyond(job: JobResult) -> dict[str, Any] | None:
         {"label": "the controller's period T (s)", "value": "continuous (T = 0)" if b.sample_period == 0 else fmt(b.sample_period)},
         {"label": "the digital loop", "value": "continuous-time controller" if b.digital_loop is None
          else b.digital_loop.describe()},
-        {"label": "largest stable T of this digital loop (s)", "value": _period_text(b.period_limit)},
-        {"label": "largest stable T of this loop with a one-sample computation delay (s)",
+        {"label": "largest stable T of this digital loop (s)" if b.sample_period > 0 else
+         "largest stable T, were this continuous law run as a digital loop (s)", "value": _period_text(b.period_limit)},
+        {"label": "largest stable T of this loop with a one-sample computation delay (s)" if b.sample_period > 0
+         else "the same with a one-sample computation delay (s)",
          "value": _period_text(b.period_limit_delay)},
     ]
     return {

@@ -245,7 +245,7 @@ def six_dof_text(job: JobResult) -> str:
         return ""
     from lyapforce.plant.bounds import six_dof_text as _text
 
-    return _text(coords, job.design.gains.kp)
+    return _text(coords, job.design.gains.kp, job.design.gains.kd)
 
 
 def verdict_text(job: JobResult) -> str:
@@ -455,7 +455,10 @@ def summary_groups(job: JobResult) -> list[dict[str, Any]]:
              "value": f"{'stable' if lv.stable else 'UNSTABLE'}, max Re λ = {fmt(lv.max_real_part)} 1/s"},
             {"label": POLYTOPIC_RATE_LABEL.get(b.polytopic_scope.inertia, POLYTOPIC_RATE_LABEL["isotropic"]) + " (1/s)",
              "value": fmt(pc.alpha if pc is not None and pc.certified else None)},
-            {"label": f"largest stable sample period T of this digital loop ({b.sampled_scope.short()}) (s)",
+            {"label": (f"largest stable sample period T of this digital loop ({b.sampled_scope.short()}) (s)"
+                       if b.sample_period > 0 else
+                       f"largest stable sample period T, were this continuous law run as a digital loop "
+                       f"({b.sampled_scope.short()}) (s)"),
              "value": fmt(None if b.period_limit is None else b.period_limit.max_period)
              + ("" if b.digital_loop is None else f" — {b.digital_loop.describe()}")},
         ]
@@ -550,7 +553,7 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
         marked, but does not make the job "not met".
         (at most 5 lines; with the headline, the 6-DOF model line and the reference, at most 8 printed lines).
     """
-    from lyapforce.gains.requirement import requirement_speed
+    from lyapforce.gains.requirement import requirement_speed, requirement_speed_source
 
     def f(v: float | None, sig: int = 4, unit: str = "") -> str:
         return fmt(v, sig, unit=unit, plain=plain)
@@ -611,9 +614,13 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
                 required=v_req is not None)
         else:
             ok = v_req is None or a.speed_max >= v_req
+            src = requirement_speed_source(p)
             need = ("" if v_req is None else
-                    f"; the set point moves at {f(v_req, unit='m/s')}" if p.design.approach_speed is None
-                    else f"; design.approach_speed = {f(v_req, unit='m/s')}")
+                    f"; design.approach_speed = {f(v_req, unit='m/s')}" if src == "design.approach_speed"
+                    else f"; the set point moves at {f(v_req, unit='m/s')} (controller.approach_speed_limit)"
+                    + ("" if p.design.approach_speed is None else
+                       f", above design.approach_speed = {f(p.design.approach_speed, unit='m/s')}"
+                       if p.design.approach_speed < v_req else ""))
             add("bounce-free approach", ok,
                 f"on a scan of set-point speeds up to {f(a.speed_max, unit='m/s')} "
                 f"({a.integral} integral; {LINEARISED_ISOTROPIC}){need}", required=v_req is not None)
@@ -625,13 +632,16 @@ def first_block(job: JobResult, *, plain: bool = False) -> dict[str, Any]:
     peak_sim = max(sims) if sims else None
     peak_camp = job.campaign_peak_force
     peak_imp = None if env is None else env.approach.peak_force
-    worst = max((v for v in (peak_sim, peak_camp, peak_imp) if v is not None), default=None)
+    own = None if env is None else getattr(env, "approach_at", None)  # at the speed the set point moves
+    shown_own = (own is not None and peak_imp is not None and bool(p.controller.approach_speed_limit)
+                 and own.speed != env.approach.speed_max)
+    peak_own = own.peak_force if shown_own else None
+    worst = max((v for v in (peak_sim, peak_camp, peak_imp, peak_own) if v is not None), default=None)
     parts = []
     if peak_imp is not None:
         parts.append(f"{f(peak_imp, unit='N')} at impact (at the approach limit, "
                      f"{f(env.approach.speed_max, unit='m/s')})")
-        own = getattr(env, "approach_at", None)  # at the speed the problem's set point moves
-        if own is not None and p.controller.approach_speed_limit and own.speed != env.approach.speed_max:
+        if shown_own:
             parts.append(f"{f(own.peak_force, unit='N')} at the set point's {f(own.speed, unit='m/s')}")
     if peak_sim is not None:
         parts.append(f"{f(peak_sim, unit='N')} in the simulations of law (16)")

@@ -886,8 +886,27 @@ def envelope_approach(problem: Problem, gains: Gains, plant: PlantBounds) -> App
     if task.start_offset <= 0:
         raise SpecError("simulation.start_offset", "the envelope's approach starts off the "
                         "surface: give a start offset > 0 m.")
-    return approach_speed_max(gains, plant, tuple(stiffness_range(problem.environment)), task=task,
-                              max_force=problem.design.max_force)
+    key = (problem, gains, plant)
+    last = _LAST_APPROACH[0]
+    if last is not None and _same(last[0], key):
+        return last[1]  # the design's requirement and the envelope ask it for the same gains in one job
+    out = approach_speed_max(gains, plant, tuple(stiffness_range(problem.environment)), task=task,
+                             max_force=problem.design.max_force)
+    _LAST_APPROACH[0] = (key, out)
+    return out
+
+
+#: The last :func:`envelope_approach` answer, with its (problem, gains, plant): a frozen result,
+#: asked again by the envelope for the gains the design's requirement just judged.
+_LAST_APPROACH: list = [None]
+
+
+def _same(a: tuple, b: tuple) -> bool:
+    """Frozen specs equal field by field (False when a comparison is not a plain bool)."""
+    try:
+        return all(bool(x == y) for x, y in zip(a, b, strict=True))
+    except (TypeError, ValueError):
+        return False
 
 
 # --------------------------------------------------------------------------- the figure's data

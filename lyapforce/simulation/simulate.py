@@ -1129,41 +1129,78 @@ def _choose_engine(engine: Engine, robot: Robot) -> tuple[Engine, str]:
     ``robot`` and a C compiler exists (built here, on first use, so that the build is not the
     run's time); else the numba core, for "auto" only when its kernels are already compiled
     (in this process or numba's disk cache: a short first run does not pay the one-off compile,
-    see :func:`lyapforce.simulation.fastsim.prepare`); else the Python loop. A compiler that
-    fails is a warning when another engine runs, and for "compiled" without the numba core an
-    error naming both reasons."""
+    see :func:`lyapforce.simulation.fastsim.prepare`); else the Python loop (:func:`_pick_core`)."""
     if engine == Engine.PYTHON:
         return engine, ""
     from lyapforce.simulation import ccore
     from lyapforce.simulation.coremodel import unsupported_reason
 
-    reason = unsupported_reason(robot)
-    if reason is None:
-        c_why, failed = ccore.run_reason(robot), None
-        if c_why is None:
-            try:
-                ccore.build()
-                return Engine.COMPILED, "c"
-            except ccore.CompilerError as exc:
-                c_why = failed = str(exc)
-        # numba next, imported only now: the C path never loads it
+    def numba() -> tuple[str | None, bool]:  # imported only now: the C path never loads numba
         from lyapforce.simulation.fastsim import is_ready
         from lyapforce.simulation.fastsim import unsupported_reason as numba_reason
 
-        numba_why = numba_reason(robot)
-        if numba_why is None and (engine == Engine.COMPILED or is_ready()):
-            chosen = (Engine.COMPILED, "numba")
-        elif engine != Engine.COMPILED:
-            chosen = (Engine.PYTHON, "")
-        else:
-            raise SpecError("engine", f"{numba_why} and {c_why}; use engine = 'python' (or 'auto').")
-        if failed is not None:
-            warnings.warn(f"the C simulation core is not available ({failed}); using the next engine",
-                          RuntimeWarning, stacklevel=3)
-        return chosen
-    if engine == Engine.COMPILED:
-        raise SpecError("engine", f"{reason}; use engine = 'python' (or 'auto').")
-    return Engine.PYTHON, ""
+        return numba_reason(robot), is_ready()
+
+    reason = unsupported_reason(robot)
+    return _pick_core(engine, reason, ccore.run_reason(robot) if reason is None else None, numba)
+
+
+def _pick_core(engine: Engine, reason: str | None, c_why: str | None,
+              numba: Callable[[], tuple[str | None, bool]]) -> tuple[Engine, str]:
+    """The compiled core a run on ``engine`` ("auto" or "compiled") uses, for 3 and 6 joints alike.
+
+    The C core first when it runs the arm (``c_why`` None; built here, so that the build is not
+    the run's time), then the numba core (for "auto" only when ``numba()`` says it is ready),
+    then the Python loop. A compiler that fails is a warning when another engine runs, and for
+    "compiled" without the numba core an error naming both reasons.
+
+    Parameters
+    ----------
+    engine : Engine
+        ``auto`` or ``compiled``.
+    reason : str or None
+        Why no compiled core models the arm (None: one may): the Python loop, or for
+        "compiled" an error.
+    c_why : str or None
+        Why the C core cannot run it (None: it can).
+    numba : callable
+        ``() -> (why the numba core cannot run it or None, whether "auto" may use it)``; called
+        only when the C core does not run (it imports numba).
+
+    Returns
+    -------
+    tuple
+        ``(Engine.COMPILED, "c")``, ``(Engine.COMPILED, "numba")`` or ``(Engine.PYTHON, "")``.
+
+    Raises
+    ------
+    SpecError
+        ``engine`` "compiled" and no compiled core runs the arm.
+    """
+    from lyapforce.simulation import ccore
+
+    if reason is not None:
+        if engine == Engine.COMPILED:
+            raise SpecError("engine", f"{reason}; use engine = 'python' (or 'auto').")
+        return Engine.PYTHON, ""
+    failed = None
+    if c_why is None:
+        try:
+            ccore.build()
+            return Engine.COMPILED, "c"
+        except ccore.CompilerError as exc:
+            c_why = failed = str(exc)
+    numba_why, ready = numba()
+    if numba_why is None and (engine == Engine.COMPILED or ready):
+        chosen = (Engine.COMPILED, "numba")
+    elif engine != Engine.COMPILED:
+        chosen = (Engine.PYTHON, "")
+    else:
+        raise SpecError("engine", f"{numba_why} and {c_why}; use engine = 'python' (or 'auto').")
+    if failed is not None:
+        warnings.warn(f"the C simulation core is not available ({failed}); using the next engine",
+                      RuntimeWarning, stacklevel=4)
+    return chosen
 
 
 def _run_compiled(
