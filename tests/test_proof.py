@@ -545,3 +545,20 @@ def test_the_gap_target_is_for_the_plant_bounds_and_sigma_need_only_be_positive(
     p = proof.proven_bounds(robot, ws, tol=0.05, time_limit=60)
     assert p.within_tol == (max(p.gap_lambda_min, p.gap_lambda_max, p.gap_phi) <= p.tol)
     assert p.within_tol and p.sigma_min_J > 0 and p.gap_sigma_min_J >= 0
+
+
+def test_batched_phi_ascent_matches_the_scalar_one_and_is_attained():
+    """The batch's φ ascent (a guide) equals the scalar ascent to rounding (rel 1e-12) at 300
+    random symmetric tensors, and each value is attained: ‖Σ e_i D_i‖₂ at the returned unit e
+    is at least the value (to 1e-12 relative), so it never exceeds φ = max over unit e."""
+    rng = np.random.default_rng(7)
+    D = rng.normal(size=(300, 3, 3, 3))
+    D = D + D.transpose(0, 1, 3, 2)
+    e0 = rng.normal(size=(300, 3))
+    e0 /= np.linalg.norm(e0, axis=1)[:, None]
+    best, best_e = proof._phi_ascent_many(D, e0)
+    for i in range(300):
+        v, e = proof._phi_ascent(D[i], e0[i])
+        assert best[i] == pytest.approx(v, rel=1e-12)
+        assert np.linalg.norm(best_e[i]) == pytest.approx(1.0, rel=1e-12)
+        assert np.linalg.norm(np.tensordot(best_e[i], D[i], 1), 2) >= best[i] * (1 - 1e-12)

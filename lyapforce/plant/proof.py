@@ -419,6 +419,37 @@ def _phi_ascent(dB: np.ndarray, e0: np.ndarray, iters: int = 10) -> tuple[float,
     return best, best_e
 
 
+def _phi_ascent_many(dB: np.ndarray, e0: np.ndarray, iters: int = 10) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_phi_ascent` of a stack of tensors ``dB`` (N, 3, 3, 3) from ``e0`` (N, 3), at once.
+
+    The same iteration, each box stopping when its value no longer grows; one stacked
+    ``eigh`` a step instead of one call a box (a guide, not a bound, as the scalar one: every
+    value returned is attained). The products may round in another order than the scalar
+    function's, so the two agree to rounding, not bit for bit.
+    """
+    dB = np.asarray(dB, dtype=float)
+    n = dB.shape[0]
+    e = np.array(e0, dtype=float)
+    best = np.zeros(n)
+    best_e = e.copy()
+    active = np.arange(n)
+    for _ in range(iters):
+        if active.size == 0:
+            break
+        D = dB[active]
+        lam, vec = np.linalg.eigh(np.einsum("ni,nijk->njk", e[active], D))
+        v = vec[np.arange(active.size), :, np.argmax(np.abs(lam), axis=1)]
+        w = np.einsum("nijk,nk,nj->ni", D, v, v)
+        nw = np.linalg.norm(w, axis=1)
+        grew = nw > best[active] * (1.0 + 1e-12)
+        idx = active[grew]
+        best[idx] = nw[grew]
+        best_e[idx] = w[grew] / nw[grew, None]
+        e[idx] = best_e[idx]
+        active = idx
+    return best, best_e
+
+
 # --------------------------------------------------------------------------- plants
 @dataclass(frozen=True, eq=False)
 class _Enclosure:
@@ -856,6 +887,7 @@ class _Box:
     phi_dir: np.ndarray | None = None  # unit e maximising φ at the (parent's) centre, a guide
     centre_inside: bool = False  # the centre maps into the workspace
     dB_centre: np.ndarray | None = None  # ∂B/∂x at the centre (floating point), for phi_centre
+    phi_guess: tuple[float, np.ndarray] | None = None  # the ascent from phi_dir, done in a batch
 
 
 class _Attained:
@@ -1198,6 +1230,8 @@ def _attain_phi(s: _Search, b: _Box) -> float:
         if b.phi_dir is None:
             ph, e = phi_unit(b.dB_centre)
             b.phi_centre, b.phi_dir = float(ph[0]), e[0]
+        elif b.phi_guess is not None:  # the batch's ascent (_ascend_many), the same iteration
+            b.phi_centre, b.phi_dir = b.phi_guess
         else:  # ascent from the parent's maximising direction: ~15x cheaper
             b.phi_centre, b.phi_dir = _phi_ascent(b.dB_centre, b.phi_dir)
         if b.centre_inside:
@@ -1235,10 +1269,27 @@ def _evaluate_many(s: _Search, boxes: Sequence[_Box]) -> list[bool]:
         else:
             ok[id(b)] = first
     _pencil_many(s, pending)
+    _ascend_many(pending)
     for b in pending:
         ok[id(b)] = _bound_box_rest(s, b)
     _phi_covers(s)
     return [ok.get(id(b), False) for b in boxes]
+
+
+def _ascend_many(boxes: Sequence[_Box]) -> None:
+    """φ's ascent at the centres of ``boxes`` that start from a parent's direction, all at once.
+
+    :func:`_attain_phi` takes the result (``phi_guess``) when it is asked for a box's φ, and
+    only then records it, as it would have computed it; a box it is never asked for keeps its
+    parent's direction for its children, as before. (A guide: nothing proved depends on it.)
+    """
+    todo = [b for b in boxes if math.isnan(b.phi_centre) and b.dB_centre is not None
+            and b.phi_dir is not None and b.phi_guess is None and b.dB_centre.shape == (3, 3, 3)]
+    if len(todo) < 2:
+        return
+    best, best_e = _phi_ascent_many(np.stack([b.dB_centre for b in todo]), np.stack([b.phi_dir for b in todo]))
+    for b, v, e in zip(todo, best.tolist(), best_e, strict=True):
+        b.phi_guess = (v, e)
 
 
 def _bound_box(s: _Search, b: _Box, enc: _Enclosure | str | None) -> bool:
