@@ -202,9 +202,11 @@ def _in_range(*arrays: np.ndarray) -> np.ndarray:
 
 def _mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     """Matrix product over the first two axes, broadcast over the rest (at most 3 terms a sum)."""
+    # Every term has the result's shape: accumulate in place (the same sums in the same order
+    # as ``out = out + term``, so bit for bit the same values, without a new array a term).
     out = A[:, 0:1] * B[0:1]
     for k in range(1, A.shape[1]):
-        out = out + A[:, k:k + 1] * B[k:k + 1]
+        out += A[:, k:k + 1] * B[k:k + 1]
     return out
 
 
