@@ -73,7 +73,7 @@ about 8-9 ms CPU, of which the forms' chain 37 %, the operational-space forms
 arithmetic 33 %, interpreted Python 27 % + runtime 8 %, python-flint wrappers 17 %, numpy 14 %).
 
 The batched engine (issue 23, :mod:`lyapforce.plant.mrforms`): the branch and bound splits up
-to ``proof.BATCH`` = 32 open boxes at once and evaluates their children's second-order forms,
+to ``proof.BATCH`` (then 32) open boxes at once and evaluates their children's second-order forms,
 ``B``, ``D_i``, the first eigenvalue, σ_min(J) and Frobenius-φ bounds, the pencil test and the
 sphere covering in float64 numpy arrays with a batch axis, every rounding error bounded
 (midpoint-radius arithmetic, round to nearest: the module docstring states the bounds; the

@@ -1122,8 +1122,9 @@ def _validated_inputs(
     return ws, xi, ball_inside
 
 
-#: Open boxes split together by the batched engine (their children enclosed in one pass).
-BATCH = 32
+#: Open boxes split together by the batched engine (their children enclosed in one pass): 64
+#: (128 children) costs about 0.8 of 32 a box in the forms (measured, UR5), with the same boxes.
+BATCH = 64
 _ENGINES = ("batched", "arb")
 
 
