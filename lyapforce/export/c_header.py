@@ -6,20 +6,42 @@ ramp, sensor chain, integral variant) follows :data:`lyapforce.export.controller
 the order of :func:`lyapforce.simulation.simulate._run_digital` (the tests replay whole runs of it).
 
 API: ``lf_params`` and ``lf_state`` (complete types), ``lf_certified_params()``, ``lf_reset()``,
-``lf_step()``, ``LF_M`` (and ``lf_coordinates()`` for m = 6); ``static inline`` everywhere, no allocation, no global state, only
-``<math.h>``; numeric literals are Python's ``repr`` of each double (exact round trip), no
-``M_PI``, no designated initialisers or compound literals.
+``lf_step()`` (returns a status: ``LF_OK``, or the bit flags ``LF_NONFINITE_INPUT``,
+``LF_SATURATED``, ``LF_BAD_PARAMS`` of :data:`lyapforce.export.controller.STATUS_CODES`),
+``lf_period_ok()``, ``LF_M`` (and ``lf_coordinates()`` for m = 6); ``static inline`` everywhere,
+no allocation, no global state, only ``<math.h>``; numeric literals are Python's ``repr`` of each
+double (exact round trip), no ``M_PI``, no designated initialisers or compound literals. The
+run-time checks around the law (the non-finite-input guard, the optional output limit ``u_max``
+with its anti-windup, the period check, the start) are said in the header's comment block
+(:func:`lyapforce.export.controller.runtime_lines`) and mirrored line for line by
+:mod:`lyapforce.export.python_module`.
 """
 
 from __future__ import annotations
 
 from lyapforce.export._law import C_INTEGRAL, C_LAW, LAW_HASH
-from lyapforce.export.controller import INTEGRAL_CODES, ControllerExport, ascii_text, header_lines
+from lyapforce.export.controller import (
+    INTEGRAL_CODES,
+    PERIOD_TOLERANCE,
+    STATUS_CODES,
+    ControllerExport,
+    ascii_text,
+    header_lines,
+    runtime_lines,
+)
 
 __all__ = ["FILE_NAME", "c_header"]
 
 #: The file the C exporter writes.
 FILE_NAME = "lyapforce_controller.h"
+
+#: The comment after each ``LF_`` status code's ``#define``.
+_STATUS_NOTES = {
+    "ok": " /* the certified law (16) ran */",
+    "nonfinite_input": " /* rejected: NaN or inf in x, xdot, f or g; state untouched, u held */",
+    "saturated": " /* u_max clipped a component: NOT the certified law this sample */",
+    "bad_params": " /* rejected: a u_max entry is negative or NaN; state untouched, u held */",
+}
 
 
 def _lit(v: float) -> str:
@@ -182,9 +204,12 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
         "lyapforce_controller.h - the certified digital force/position controller, law (16) of "
         "Chiaverini & Siciliano's parallel control, exactly as lyapforce analysed it.",
         "", *header_lines(ctrl), "",
-        "API: lf_certified_params() gives the exported parameters; lf_reset(&s) before the first "
-        "sample; lf_step(p, &s, x, xdot, f, g, u) once per sample period T, all arrays of length "
-        "LF_M. No allocation, no global state; only <math.h>.",
+        "API: lf_certified_params() gives the exported parameters (copy them to set u_max or "
+        "period_tolerance: lf_params p = *lf_certified_params();); lf_reset(&s) before the first "
+        "sample; status = lf_step(p, &s, x, xdot, f, g, u) once per sample period T, all arrays of "
+        "length LF_M; lf_period_ok(p, dt) for the measured period. No allocation, no global state; "
+        "only <math.h>.",
+        "", *runtime_lines(ctrl, c=True), "",
         f"Law text sha256 {LAW_HASH} (printed from the derivation by sympy's C99 printer).",
     ])
     L += [
@@ -193,11 +218,19 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
         "",
         "#include <math.h>",
         "",
+        "#if defined(__FINITE_MATH_ONLY__) && __FINITE_MATH_ONLY__",
+        "#error \"lyapforce_controller.h: compiled with -ffast-math or -ffinite-math-only, which remove "
+        "lf_step's guard against NaN and inf inputs; compile this file without them\"",
+        "#endif",
+        "",
         f"#define LF_M {m}",
         f"#define LF_NS {ns} /* sensor chain states per force component (delay line, then filter) */",
         f"#define LF_COMPUTATION_DELAY {delay}",
         f"#define LF_CERTIFIED {1 if ctrl.certified else 0}",
         *(f"#define LF_INTEGRAL_{k.upper()} {v}" for k, v in INTEGRAL_CODES.items()),
+        "/* lf_step's status: LF_OK, or a sum of the bit flags below (the comment above says each policy) */",
+        *(f"#define LF_{k.upper()} {v}{_STATUS_NOTES[k]}" for k, v in STATUS_CODES.items()),
+        f"#define LF_PERIOD_TOLERANCE {_lit(PERIOD_TOLERANCE)} /* lf_period_ok: |dt - T| <= this * T by default */",
         "",
         "typedef struct lf_params lf_params;",
         "typedef struct lf_state lf_state;",
@@ -231,6 +264,8 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
             "    double L;                  /* the length scale L of the orientation coordinates, m */",
         ]
     L += [
+        "    double u_max[LF_M];        /* |u_i| <= u_max[i], N; 0: no limit (the certified law (16)) */",
+        "    double period_tolerance;   /* lf_period_ok: |dt - T| <= period_tolerance T */",
         "};",
         "",
         "struct lf_state {",
@@ -243,8 +278,8 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
     ]
     if ns:
         L.append("    double sensor[LF_NS][LF_M]; /* sensor chain state, one column per force component */")
-    if delay:
-        L.append("    double u_held[LF_M];       /* u computed at the previous sample, N */")
+    L.append("    double u_held[LF_M];       /* the last command computed (after u_max), N: "
+             + ("returned at the next sample, and " if delay else "") + "output on a rejected sample */")
     L += ["};", ""]
 
     init = [_lit(ctrl.kp), _lit(ctrl.kd), _lit(ctrl.kf), _lit(ctrl.ki), _lit(ctrl.sample_period),
@@ -256,6 +291,7 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
     if six:
         assert ctrl.coordinates is not None
         init += [_vec(tuple(ctrl.coordinates["R0"])), _lit(ctrl.coordinates["length_scale"])]
+    init += [_vec((0.0,) * m), "LF_PERIOD_TOLERANCE"]  # no output limit: the certified law
     L += [
         "/* The exported gains, task and settings (positional initialiser: valid C99 and C++). */",
         "static inline const lf_params *lf_certified_params(void)",
@@ -279,7 +315,7 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
         "        s->w[i] = 0.0;",
         "        s->fm[i] = 0.0;",
         "        s->xd[i] = 0.0;",
-        *(["        s->u_held[i] = 0.0;"] if delay else []),
+        "        s->u_held[i] = 0.0;",
         "    }",
     ]
     if ns:
@@ -296,15 +332,42 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
     L += [
         "}",
         "",
-        "/* One sample: x, xdot (m, m/s), f the raw contact force the arm exerts (N), g = g(x) (N) -> u (N). */",
-        "static inline void lf_step(const lf_params *p, lf_state *s, const double x[], const double xdot[],",
-        "                           const double f[], const double g[], double u[])",
+        "/* 1 when the measured sample period dt (s) is within p->period_tolerance of T, else 0 (also for",
+        " * a NaN, infinite or non-positive dt). It only reports: nothing rescales the gains. */",
+        "static inline int lf_period_ok(const lf_params *p, double dt)",
+        "{",
+        "    return isfinite(dt) && dt > 0.0 && fabs(dt - p->T) <= p->period_tolerance * p->T;",
+        "}",
+        "",
+        "/* One sample: x, xdot (m, m/s), f the raw contact force the arm exerts (N), g = g(x) (N) -> u (N).",
+        " * Returns LF_OK or a sum of LF_NONFINITE_INPUT, LF_SATURATED, LF_BAD_PARAMS (the comment above). */",
+        "static inline int lf_step(const lf_params *p, lf_state *s, const double x[], const double xdot[],",
+        "                          const double f[], const double g[], double u[])",
         "{",
         "    double xd[LF_M];",
         "    double fm[LF_M];",
-        *(["    double un[LF_M];"] if delay else []),
+        "    double un[LF_M];",
+        "    int clipped[LF_M];",
+        "    int status = LF_OK;",
+        "    int bad = 0;",
         "    int i;",
         *(["    int k;", "    int l;"] if ns else []),
+        "    /* (0) the guard: a sample with a non-finite input (or a negative or NaN limit) is rejected, the",
+        "     * state untouched; the output is the held command (g alone before any valid sample) */",
+        "    for (i = 0; i < LF_M; ++i) {",
+        "        if (!(isfinite(x[i]) && isfinite(xdot[i]) && isfinite(f[i]) && isfinite(g[i]))) {",
+        "            bad |= LF_NONFINITE_INPUT;",
+        "        }",
+        "        if (!(p->u_max[i] >= 0.0)) {",
+        "            bad |= LF_BAD_PARAMS;",
+        "        }",
+        "    }",
+        "    if (bad) {",
+        "        for (i = 0; i < LF_M; ++i) {",
+        "            u[i] = s->started ? s->u_held[i] : (isfinite(g[i]) ? g[i] : 0.0);",
+        "        }",
+        "        return bad;",
+        "    }",
         "    if (!s->started) {",
         "        for (i = 0; i < LF_M; ++i) {",
         "            s->x0[i] = x[i];",
@@ -381,27 +444,42 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
             "        fm[i] = f[i];",
             "    }",
         ]
-    target = "un" if delay else "u"
     L += [
-        "    /* (3) the law (16), generated from the derivation */",
+        "    /* (3) the law (16), generated from the derivation; then the optional limit |u_i| <= u_max[i]",
+        "     * (not the certified law where it acts) */",
         "    for (i = 0; i < LF_M; ++i) {",
-        f"        {target}[i] = {C_LAW};",
+        f"        un[i] = {C_LAW};",
+        "        clipped[i] = 0;",
+        "        if (p->u_max[i] > 0.0) {",
+        "            if (un[i] > p->u_max[i]) {",
+        "                un[i] = p->u_max[i];",
+        "                clipped[i] = 1;",
+        "            } else if (un[i] < -p->u_max[i]) {",
+        "                un[i] = -p->u_max[i];",
+        "                clipped[i] = 1;",
+        "            }",
+        "        }",
+        "        if (clipped[i]) {",
+        "            status |= LF_SATURATED;",
+        "        }",
         "    }",
     ]
-    if delay:  # [digital-loop] computation delay: apply the u of the previous sample (the first
-        # sample after a reset applies its own, as the simulator's digital loop does)
-        L += [
-            "    for (i = 0; i < LF_M; ++i) {",
-            "        u[i] = s->j == 0 ? un[i] : s->u_held[i];",
-            "        s->u_held[i] = un[i];",
-            "    }",
-        ]
+    # [digital-loop] computation delay: apply the u of the previous sample (the first sample after
+    # a reset applies its own, as the simulator's digital loop does); u_held is also the command a
+    # rejected sample outputs
+    L += [
+        "    for (i = 0; i < LF_M; ++i) {",
+        "        u[i] = s->j == 0 ? un[i] : s->u_held[i];" if delay else "        u[i] = un[i];",
+        "        s->u_held[i] = un[i];",
+        "    }",
+    ]
     L += [
         "    for (i = 0; i < LF_M; ++i) {",
         "        s->fm[i] = fm[i];",
         "        s->xd[i] = xd[i];",
         "    }",
-        "    /* (4) the force integral, held with the sample (rectangle rule, from the derivation) */",
+        "    /* (4) the force integral, held with the sample (rectangle rule, from the derivation); a clipped",
+        "     * component's holds (anti-windup) */",
         "    if (p->integral == LF_INTEGRAL_IN_CONTACT) {",
         "        double nm = 0.0;",
         "        for (i = 0; i < LF_M; ++i) {",
@@ -409,12 +487,16 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
         "        }",
         "        if (nm > p->contact_threshold) {",
         "            for (i = 0; i < LF_M; ++i) {",
-        f"                s->w[i] = {C_INTEGRAL};",
+        "                if (!clipped[i]) {",
+        f"                    s->w[i] = {C_INTEGRAL};",
+        "                }",
         "            }",
         "        }",
         "    } else {",
         "        for (i = 0; i < LF_M; ++i) {",
-        f"            s->w[i] = {C_INTEGRAL};",
+        "            if (!clipped[i]) {",
+        f"                s->w[i] = {C_INTEGRAL};",
+        "            }",
         "        }",
         "        if (p->integral == LF_INTEGRAL_CLAMPED) {",
         "            double w2 = 0.0;",
@@ -431,6 +513,7 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
         "        }",
         "    }",
         "    s->j += 1;",
+        "    return status;",
         "}",
         "",
         "#endif /* LYAPFORCE_CONTROLLER_H */",

@@ -45,6 +45,9 @@ __all__ = [
     "INTEGRAL_CODES",
     "STEP_CONVENTION",
     "SIGN_CONVENTION",
+    "STATUS_CODES",
+    "PERIOD_TOLERANCE",
+    "runtime_lines",
     "ControllerExport",
     "SensorChain",
     "controller_export",
@@ -75,6 +78,16 @@ STEP_CONVENTION = (
     "With a computation delay of one sample, the u returned at sample j is the one computed at "
     "j - 1 (the first sample after a reset returns its own)."
 )
+
+
+
+#: The status one step of an exported controller returns (C: ``LF_OK``, ``LF_NONFINITE_INPUT``, ...;
+#: Python: ``OK``, ``NONFINITE_INPUT``, ...): 0, or a sum of these bit flags (:func:`runtime_lines`).
+STATUS_CODES = {"ok": 0, "nonfinite_input": 1, "saturated": 2, "bad_params": 4}
+
+#: The default relative tolerance of the exported period check (``lf_period_ok``, ``period_ok``):
+#: ``|dt - T| <= 0.1 T`` passes scheduling jitter and flags a missed cycle (``dt ~ 2 T``).
+PERIOD_TOLERANCE = 0.1
 
 
 @dataclass(frozen=True)
@@ -557,4 +570,87 @@ def header_lines(ctrl: ControllerExport) -> list[str]:
                      f"sample after a reset returns its own); use it on an interface that applies the "
                      f"returned u within the same sample.")
     lines += ["", "What the certificate covers (and does not):", *(f"- {t}" for t in ctrl.scope)]
+    return lines
+
+
+def runtime_lines(ctrl: ControllerExport, *, c: bool) -> list[str]:
+    """What the exported step does outside the law (16): status, guards, limit, period, start.
+
+    The same policy in the C header and the Python module, each with its own names: the
+    non-finite-input guard (the state is left as it was, the held command is output), the
+    optional output limit with its anti-windup (the certificate does not cover a sample where
+    it acts), the sample-period check (gains are never rescaled) and what makes the start
+    bumpless.
+
+    Parameters
+    ----------
+    ctrl : ControllerExport
+        The controller (its ramp and computation delay are described).
+    c : bool
+        Name the C API (``lf_step``, ``LF_OK``, ``lf_params.u_max``) rather than the Python one
+        (``step_status``, ``OK``, ``Params.u_max``).
+
+    Returns
+    -------
+    list of str
+        Lines without comment marks; ``- `` starts an item.
+    """
+    pre, step, ok = ("LF_", "lf_step", "lf_period_ok") if c else ("", "step_status", "period_ok")
+    par = "lf_params" if c else "Params"
+    code = {k: f"{pre}{k.upper()} ({v})" for k, v in STATUS_CODES.items()}
+    held = ("the command computed at the previous sample (after the output limit), which the one-sample "
+            "computation delay makes due now" if ctrl.software_delay else
+            "the previous sample's u (after the output limit)")
+    first = ("g - k_D xdot + f_d + k_F (f_d - f)" if ctrl.approach_speed > 0 else
+             "g - k_D xdot + f_d + k_F (f_d - f) + k_P (x_target - x)")
+    ramp = (f"x_d = x at the first sample (no position step), then moves towards x_target at "
+            f"{ctrl.approach_speed!r} m/s" if ctrl.approach_speed > 0 else
+            "x_d = x at the first sample when there is a ramp. THIS controller has none (approach speed 0): "
+            "x_d = x_target from the first sample, so the first u steps by k_P (x_target - x), as in the loop "
+            "analysed; start at x_target, or export with controller.approach_speed_limit set (the ramp is part "
+            "of the certified loop)")
+    lines = [
+        "Run-time checks (around the law (16), not part of it):",
+        f"- Status: {step} returns {code['ok']} or a sum of bit flags: {code['nonfinite_input']} the sample "
+        f"was rejected; {code['saturated']} the output limit clipped a component; "
+        + (f"{code['bad_params']} an lf_params.u_max entry is negative or NaN (the sample is rejected as for a "
+           "non-finite input)." if c else
+           f"{code['bad_params']} is the C header's code for a negative or NaN Params.u_max entry, for which "
+           f"{step} raises ValueError naming the entry (as for a vector of the wrong length or an entry that "
+           f"is not a number). step(...) is {step} without the status: it returns u alone."),
+        f"- Non-finite input: if any entry of x, xdot, f or g is NaN or +-inf, {step} leaves the state exactly "
+        "as it was (integral, sensor chain, set point ramp, sample count: the sample is skipped, so the ramp "
+        f"pauses) and outputs the held command: the last command computed from valid inputs, {held}; "
+        "before any valid sample since the reset, g alone (0 for an entry of g that is not finite). Why "
+        "the held command and not gravity compensation alone: a single bad sample (a dropped or corrupt "
+        "sensor packet) then costs what a lost packet costs, one more sample of zero-order hold, with no "
+        "step in u; g alone would drop the contact force and the position stiffness at once, a step of the "
+        "whole force term in u while the tool is on the surface. Holding is safe for a few samples only: "
+        f"count consecutive {pre}NONFINITE_INPUT and stop the robot (your fault reaction) when they persist.",
+        f"- Output limit: {par}.u_max[i] > 0 bounds |u_i| <= u_max[i] (N); 0, the exported default, switches "
+        "it off, and the law is then exactly the certified (16). A clipped component sets "
+        f"{pre}SATURATED and its integral w_i holds for that sample (anti-windup by conditional integration: "
+        "the force error of a clipped component is not integrated; the clamped variant's bound on |w| "
+        "still applies); the other components run as usual. With a computation delay the limit acts on "
+        "the command when it is computed. WHILE THE LIMIT ACTS THE RUNNING LAW IS NOT THE CERTIFIED (16): "
+        "the certificate does not cover those samples, nor the transient they start.",
+        f"- Sample period: the certificate is for T = {ctrl.sample_period!r} s only. {ok}(p, dt) returns "
+        f"{'1' if c else 'True'} when the measured period dt satisfies |dt - T| <= {par}.period_tolerance T "
+        f"({'LF_' if c else ''}PERIOD_TOLERANCE = {PERIOD_TOLERANCE!r} by default: it passes scheduling "
+        "jitter and flags a missed cycle, dt ~ 2 T, or a loop at another rate), "
+        f"{'0' if c else 'False'} otherwise (also for a NaN, infinite or non-positive dt). A period within "
+        "the tolerance is still not T: jitter is not analysed. Nothing rescales the gains: for another "
+        "period, export again at that period (lyapforce export --sample-period) so that it is checked there.",
+        f"- Bumpless start: after a reset the first valid sample starts the set point ramp from its own x, "
+        f"so {ramp}; the sensor chain starts at the steady state of the first raw f (its output m = f, no "
+        "filter transient); w = 0; with a computation delay the first sample returns its own command. The "
+        f"first u is {first}: the law's own start, the one the analysis and the simulation run. The "
+        "integral is not preloaded to match a previous controller's command: w acts on every component and the force error off the normal is zero (the contact "
+        "force is along n), so a preload would never unwind there and would move the equilibrium by "
+        "k_I w_0 / k_P. Call the reset only when (re)starting: it drops w, a step of k_I w in u.",
+    ]
+    if c:
+        lines.append("- Compile without -ffast-math or -ffinite-math-only: they let the compiler assume "
+                     "that no value is NaN or inf and remove the guard; this header refuses to compile "
+                     "under them.")
     return lines

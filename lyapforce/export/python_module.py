@@ -2,14 +2,26 @@
 
 The reference for the C header (:mod:`lyapforce.export.c_header`): the same parameters, the
 same state and the same order of updates (:data:`lyapforce.export.controller.STEP_CONVENTION`),
-the law (16) printed from the derivation by sympy's Python printer (:mod:`lyapforce.export._law`).
-The module imports only :mod:`math`.
+the law (16) printed from the derivation by sympy's Python printer (:mod:`lyapforce.export._law`),
+and the same run-time checks (:func:`lyapforce.export.controller.runtime_lines`): ``step_status``
+returns the C ``lf_step``'s status with u (``step`` returns u alone, as before), ``period_ok`` is
+``lf_period_ok``. Where C can only return a code, the module raises ``ValueError`` naming the
+argument or field and what to pass: a vector of the wrong length or with an entry that is not a
+number, a ``Params.u_max`` entry that is negative or NaN (C: ``LF_BAD_PARAMS``), a ``dt`` that is
+not a number, a ``Params`` field missing or unknown. The module imports only :mod:`math`.
 """
 
 from __future__ import annotations
 
 from lyapforce.export._law import LAW_HASH, PYTHON_INTEGRAL, PYTHON_LAW
-from lyapforce.export.controller import INTEGRAL_CODES, ControllerExport, header_lines
+from lyapforce.export.controller import (
+    INTEGRAL_CODES,
+    PERIOD_TOLERANCE,
+    STATUS_CODES,
+    ControllerExport,
+    header_lines,
+    runtime_lines,
+)
 
 __all__ = ["FILE_NAME", "python_module"]
 
@@ -24,22 +36,41 @@ NS = {ns}
 COMPUTATION_DELAY = {delay}
 CERTIFIED = {certified}
 INTEGRAL_ALWAYS, INTEGRAL_IN_CONTACT, INTEGRAL_CLAMPED = {codes}
+OK, NONFINITE_INPUT, SATURATED, BAD_PARAMS = {status}  # step_status's status: 0 or a sum of bit flags
+PERIOD_TOLERANCE = {tolerance!r}  # period_ok: |dt - T| <= PERIOD_TOLERANCE T by default
+
+_OPTIONAL = {{"u_max": [0.0] * M, "period_tolerance": PERIOD_TOLERANCE}}  # off: the certified law
 
 
 class Params:
-    """The exported gains, task and settings (SI units; see the comment above)."""
+    """The exported gains, task and settings (SI units; see the comment above).
+
+    u_max (N, one per component; 0: no limit, the default) and period_tolerance may be given or
+    set; every other field is required."""
 
     __slots__ = ("kp", "kd", "kf", "ki", "T", "f_d", "n", "x_target", "integral", "integral_limit",
                  "contact_threshold", "approach_speed", "sensor_A", "sensor_B", "sensor_C",
-                 "sensor_steady", "sensor_D")
+                 "sensor_steady", "sensor_D", "u_max", "period_tolerance")
 
     def __init__(self, **values):
+        unknown = sorted(set(values) - set(self.__slots__))
+        if unknown:
+            raise ValueError(f"Params: unknown field(s) {{', '.join(unknown)}}; the fields are "
+                             f"{{', '.join(self.__slots__)}}")
         for key in self.__slots__:
-            setattr(self, key, values[key])
+            if key in values:
+                value = values[key]
+            elif key in _OPTIONAL:
+                value = _OPTIONAL[key]
+            else:
+                raise ValueError(f"Params: the field {{key}} is missing; start from certified_params() "
+                                 "and change only what you mean to")
+            setattr(self, key, list(value) if isinstance(value, (list, tuple)) else value)
 
 
 class State:
-    """The controller's state: samples since the reset, the ramp start x0, the integral w, the sensor chain."""
+    """The controller's state: samples since the reset, the ramp start x0, the integral w, the sensor
+    chain, the held command u_held (the last one computed)."""
 
     __slots__ = ("j", "started", "x0", "w", "sensor", "u_held", "fm", "xd")
 
@@ -48,7 +79,7 @@ class State:
 
 
 def certified_params():
-    """The exported parameters (a new object each call)."""
+    """The exported parameters (a new object each call), without an output limit."""
     return Params(
         kp={kp!r}, kd={kd!r}, kf={kf!r}, ki={ki!r}, T={T!r},
         f_d={f_d!r}, n={n!r}, x_target={x_target!r},
@@ -65,15 +96,69 @@ def reset(s):
     s.x0 = [0.0] * M
     s.w = [0.0] * M
     s.sensor = [[0.0] * M for _ in range(NS)]
-    s.u_held = [0.0] * M
+    s.u_held = [0.0] * M  # the last command computed (after u_max): output on a rejected sample
     s.fm = [0.0] * M  # the last step's force after the sensor chain (for logging)
     s.xd = [0.0] * M  # the last step's set point (for logging)
 
 
+def _vector(name, values):
+    """values as M floats; ValueError naming the argument when they are not M numbers."""
+    try:
+        n = len(values)
+    except TypeError:
+        raise ValueError(f"{{name}} must be a sequence of M = {{M}} numbers, not "
+                         f"{{type(values).__name__}}") from None
+    if n != M:
+        raise ValueError(f"{{name}} has {{n}} entries; pass M = {{M}} numbers (one per operational coordinate)")
+    out = []
+    for i in range(M):
+        try:
+            out.append(float(values[i]))
+        except (TypeError, ValueError):
+            raise ValueError(f"{{name}}[{{i}}] = {{values[i]!r}} is not a number; pass M = {{M}} numbers") from None
+    return out
+
+
+def _limits(p):
+    """p.u_max as M floats: the C header's LF_BAD_PARAMS is a ValueError here, naming the entry."""
+    u_max = _vector("Params.u_max", p.u_max)
+    for i, v in enumerate(u_max):
+        if not v >= 0.0:
+            raise ValueError(f"Params.u_max[{{i}}] = {{v!r}}: a limit on |u_{{i}}| must be >= 0 N; give a "
+                             "positive limit in N, or 0 for none (the certified law)")
+    return u_max
+
+
+def period_ok(p, dt):
+    """True when the measured sample period dt (s) is within p.period_tolerance of T, |dt - T| <=
+    p.period_tolerance T; False otherwise (also for a NaN, infinite or non-positive dt). It only
+    reports: nothing rescales the gains."""
+    try:
+        dt = float(dt)
+    except (TypeError, ValueError):
+        raise ValueError(f"dt = {{dt!r}} is not a number; pass the measured sample period in s") from None
+    return math.isfinite(dt) and dt > 0.0 and abs(dt - p.T) <= p.period_tolerance * p.T
+
+
 def step(p, s, x, xdot, f, g):
-    """One sample: x, xdot (m, m/s), f the raw contact force the arm exerts (N), g = g(x) (N); returns u (N)."""
+    """One sample: x, xdot (m, m/s), f the raw contact force the arm exerts (N), g = g(x) (N); returns u (N).
+
+    step_status without the status (see it for the checks)."""
+    return step_status(p, s, x, xdot, f, g)[1]
+
+
+def step_status(p, s, x, xdot, f, g):
+    """One sample, as the C lf_step: returns (status, u); status is OK, NONFINITE_INPUT (NaN or inf
+    in an input: the state is left as it was and u is the held command) or SATURATED."""
+    x, xdot, f, g = _vector("x", x), _vector("xdot", xdot), _vector("f", f), _vector("g", g)
+    u_max = _limits(p)
+    # (0) the guard: a sample with a non-finite input is rejected, the state untouched; the output
+    # is the held command (g alone before any valid sample)
+    if not all(math.isfinite(v) for v in x + xdot + f + g):
+        held = list(s.u_held) if s.started else [v if math.isfinite(v) else 0.0 for v in g]
+        return NONFINITE_INPUT, held
     if not s.started:
-        s.x0 = [float(x[i]) for i in range(M)]
+        s.x0 = list(x)
         s.sensor = [[p.sensor_steady[k] * f[i] for i in range(M)] for k in range(NS)]
         s.started = True
     # (1) set point
@@ -106,21 +191,32 @@ def step(p, s, x, xdot, f, g):
                 nxt[k][i] = a + p.sensor_B[k] * f[i]
         s.sensor = nxt
     else:
-        fm = [float(f[i]) for i in range(M)]
-    # (3) the law (16), generated from the derivation
-    u = [{law} for i in range(M)]
-    if COMPUTATION_DELAY:  # apply the u of the previous sample (the first sample its own)
-        u, s.u_held = (u if s.j == 0 else s.u_held), u
+        fm = list(f)
+    # (3) the law (16), generated from the derivation; then the optional limit |u_i| <= u_max[i]
+    # (not the certified law where it acts)
+    un = [{law} for i in range(M)]
+    clipped = [False] * M
+    for i in range(M):
+        if u_max[i] > 0.0:
+            if un[i] > u_max[i]:
+                un[i], clipped[i] = u_max[i], True
+            elif un[i] < -u_max[i]:
+                un[i], clipped[i] = -u_max[i], True
+    status = SATURATED if any(clipped) else OK
+    # under a computation delay apply the u of the previous sample (the first sample its own)
+    u = un if not COMPUTATION_DELAY or s.j == 0 else s.u_held
+    s.u_held = un
     s.fm, s.xd = fm, xd
-    # (4) the force integral, held with the sample (rectangle rule, from the derivation)
+    # (4) the force integral, held with the sample (rectangle rule, from the derivation); a clipped
+    # component's holds (anti-windup)
     if p.integral == INTEGRAL_IN_CONTACT:
         nm = 0.0
         for i in range(M):
             nm += p.n[i] * fm[i]
         if nm > p.contact_threshold:
-            s.w = [{integral_update} for i in range(M)]
+            s.w = [s.w[i] if clipped[i] else {integral_update} for i in range(M)]
     else:
-        s.w = [{integral_update} for i in range(M)]
+        s.w = [s.w[i] if clipped[i] else {integral_update} for i in range(M)]
         if p.integral == INTEGRAL_CLAMPED:
             w2 = 0.0
             for i in range(M):
@@ -129,7 +225,7 @@ def step(p, s, x, xdot, f, g):
             if norm > p.integral_limit:
                 s.w = [s.w[i] * (p.integral_limit / norm) for i in range(M)]
     s.j += 1
-    return u
+    return status, list(u)
 '''
 
 
@@ -149,8 +245,10 @@ def python_module(ctrl: ControllerExport) -> str:
             "exactly as lyapforce analysed it (the reference of the C header).", "",
             *header_lines(ctrl), "",
             "API: certified_params(), State() (reset on creation), reset(state), "
-            "step(params, state, x, xdot, f, g) -> u, once per sample period T"
-            + ("; coordinates(R, p, twist) -> (x, xdot) for m = 6" if ctrl.m == 6 else "") + ". Only `math`.",
+            "step_status(params, state, x, xdot, f, g) -> (status, u) once per sample period T "
+            "(step(...) -> u: the same without the status), period_ok(params, dt) for the measured "
+            "period" + ("; coordinates(R, p, twist) -> (x, xdot) for m = 6" if ctrl.m == 6 else "")
+            + ". Only `math`.", "", *runtime_lines(ctrl, c=False), "",
             f"Law text sha256 {LAW_HASH} (printed from the derivation by sympy's Python printer)."]
     doc = "\n".join(head).replace("\\", "\\\\").replace('"""', "'''")
     body = _BODY.format(
@@ -161,7 +259,8 @@ def python_module(ctrl: ControllerExport) -> str:
         integral=INTEGRAL_CODES[ctrl.integral], integral_limit=ctrl.integral_limit,
         contact_threshold=ctrl.contact_threshold, approach_speed=ctrl.approach_speed,
         A=[list(r) for r in s.A], B=list(s.B), C=list(s.C), steady=list(s.steady), D=s.D,
-        law=PYTHON_LAW, integral_update=PYTHON_INTEGRAL,
+        law=PYTHON_LAW, integral_update=PYTHON_INTEGRAL, tolerance=PERIOD_TOLERANCE,
+        status=", ".join(str(STATUS_CODES[k]) for k in ("ok", "nonfinite_input", "saturated", "bad_params")),
     )
     if ctrl.m == 6:
         assert ctrl.coordinates is not None
