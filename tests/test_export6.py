@@ -78,12 +78,20 @@ def lib(ctrl6, tmp_path_factory):
         "{ lf_step(lf_certified_params(), (lf_state *)s, x, v, f, g, u); }\n"
         "void w_coords(const double *R, const double *p, const double *tw, double *x, double *xd)\n"
         "{ lf_coordinates(R, p, tw, x, xd); }\n"
+        # the run-time checks: a caller's lf_params with a limit, the status, the period check
+        "size_t w_psize(void) { return sizeof(lf_params); }\n"
+        "void w_params(void *p, const double *u_max)\n"
+        "{ int i; *(lf_params *)p = *lf_certified_params(); for (i = 0; i < LF_M; ++i) ((lf_params *)p)->u_max[i] = u_max[i]; }\n"
+        "int w_step_status(const void *p, void *s, const double *x, const double *v, const double *f, const double *g,\n"
+        "                  double *u) { return lf_step((const lf_params *)p, (lf_state *)s, x, v, f, g, u); }\n"
+        "int w_period_ok(const void *p, double dt) { return lf_period_ok((const lf_params *)p, dt); }\n"
     )
     so = tmp / "w.so"
     subprocess.run([CC, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-shared", "-fPIC",
                     str(tmp / "w.c"), "-o", str(so), "-lm"], check=True, capture_output=True, text=True)
     out = ctypes.CDLL(str(so))
-    out.w_size.restype = ctypes.c_size_t
+    out.w_size.restype = out.w_psize.restype = ctypes.c_size_t
+    out.w_period_ok.argtypes = [ctypes.c_void_p, ctypes.c_double]
     return out
 
 
@@ -198,6 +206,62 @@ def test_lf_step_is_the_law_at_m6(lib, py6, ctrl6):
         u_py = py6.step(params, ps, x.tolist(), xdot.tolist(), f.tolist(), g.tolist())
         np.testing.assert_allclose(np.array(u_py), want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
         w = w + T * (f_d - f)  # the printed integral, rectangle rule
+
+
+@needs_cc
+def test_the_run_time_checks_at_m6(lib, py6, ctrl6):
+    """At m = 6 as at m = 3 (tests/test_export_guards.py): with a limit on every component, u is the
+    law (16) at m = 6 clipped (C and Python, 1e-12 relative), LF_SATURATED exactly when a component
+    was clipped, and the integral of a clipped component holds; NaN or inf in any entry of any input
+    returns LF_NONFINITE_INPUT, leaves the C state's bytes and the Python state unchanged and outputs
+    the previous u; the period check flags both sides of its tolerance."""
+    from lyapforce.export.controller import PERIOD_TOLERANCE, STATUS_CODES
+
+    ok, nonfinite, saturated = STATUS_CODES["ok"], STATUS_CODES["nonfinite_input"], STATUS_CODES["saturated"]
+    g6 = Gains(ctrl6.kp, ctrl6.kd, ctrl6.kf, ctrl6.ki)
+    T = ctrl6.sample_period
+    f_d, x_d = np.array(ctrl6.f_d), np.array(ctrl6.x_target)
+    u_max = np.array([180.0, 200.0, 190.0, 210.0, 200.0, 190.0])
+    params = ctypes.create_string_buffer(lib.w_psize())
+    lib.w_params(params, _arr(u_max))
+    state = ctypes.create_string_buffer(lib.w_size())
+    lib.w_reset(state)
+    pp, ps = py6.certified_params(), py6.State()
+    pp.u_max = u_max.tolist()
+    rng = np.random.default_rng(6)
+    w, prev, seen = np.zeros(6), None, set()
+    for j in range(120):
+        x, xdot, f, g = (rng.normal(size=6) * 0.02 + np.asarray(ctrl6.x_target), rng.normal(size=6) * 0.1,
+                         rng.normal(size=6) * 5.0, rng.normal(size=6) * 5.0)
+        u = (ctypes.c_double * 6)()
+        if j > 3 and j % 3 == 0:  # a rejected sample: entry j % 6 of input (j // 3) % 4
+            bad = [x.copy(), xdot.copy(), f.copy(), g.copy()]
+            bad[(j // 3) % 4][j % 6] = (np.nan, np.inf, -np.inf)[(j // 12) % 3]
+            before, before_py = state.raw, (list(ps.w), list(ps.u_held), ps.j, list(ps.x0))
+            assert lib.w_step_status(params, state, *map(_arr, bad), u) == nonfinite
+            status, u_py = py6.step_status(pp, ps, *(v.tolist() for v in bad))
+            assert status == nonfinite and state.raw == before
+            assert (list(ps.w), list(ps.u_held), ps.j, list(ps.x0)) == before_py
+            np.testing.assert_array_equal(np.array(u), prev)
+            np.testing.assert_array_equal(np.array(u_py), prev)
+            continue
+        raw = law16_operational(g6, x, xdot, x_d, f_d, f, w) + g
+        clipped = np.abs(raw) > u_max
+        want = np.clip(raw, -u_max, u_max)
+        status = lib.w_step_status(params, state, _arr(x), _arr(xdot), _arr(f), _arr(g), u)
+        status_py, u_py = py6.step_status(pp, ps, x.tolist(), xdot.tolist(), f.tolist(), g.tolist())
+        assert status == status_py == (saturated if clipped.any() else ok)
+        np.testing.assert_allclose(np.array(u), want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+        np.testing.assert_allclose(np.array(u_py), want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+        assert np.all(np.abs(np.array(u)) <= u_max)
+        w = np.where(clipped, w, w + T * (f_d - f))  # the printed integral, held where u was clipped
+        np.testing.assert_allclose(ps.w, w, rtol=1e-12, atol=1e-15)
+        prev = np.array(u)
+        seen |= {"clipped"} if clipped.any() else {"inside"}
+    assert seen == {"clipped", "inside"}
+    for dt, want_ok in ((T * (1 + 0.999 * PERIOD_TOLERANCE), 1), (T * (1 - 0.999 * PERIOD_TOLERANCE), 1),
+                        (T * (1 + 1.001 * PERIOD_TOLERANCE), 0), (T * (1 - 1.001 * PERIOD_TOLERANCE), 0)):
+        assert lib.w_period_ok(params, dt) == want_ok and py6.period_ok(pp, dt) is bool(want_ok)
 
 
 def test_the_header_comments_are_ascii_without_lost_symbols(ctrl6):
