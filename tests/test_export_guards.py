@@ -335,6 +335,10 @@ def test_the_period_check_flags_both_sides_and_rescales_nothing(exports):
         assert c.p.raw == before and p.T == T and p.kp == ctrl.kp  # nothing rescaled
     with pytest.raises(ValueError, match="dt = 'fast' is not a number; pass the measured sample period in s"):
         mod["period_ok"](p, "fast")
+    for bad in (-0.1, float("nan"), "10%"):
+        p.period_tolerance = bad
+        with pytest.raises(ValueError, match=r"Params\.period_tolerance = .*: give the accepted \|dt - T\| / T"):
+            mod["period_ok"](p, T)
 
 
 # --------------------------------------------------------------------------- the start

@@ -8,7 +8,8 @@ returns the C ``lf_step``'s status with u (``step`` returns u alone, as before),
 ``lf_period_ok``. Where C can only return a code, the module raises ``ValueError`` naming the
 argument or field and what to pass: a vector of the wrong length or with an entry that is not a
 number, a ``Params.u_max`` entry that is negative or NaN (C: ``LF_BAD_PARAMS``), a ``dt`` that is
-not a number, a ``Params`` field missing or unknown. The module imports only :mod:`math`.
+not a number, a ``Params.period_tolerance`` that is not a number >= 0, a ``Params`` field missing
+or unknown. The module imports only :mod:`math`.
 """
 
 from __future__ import annotations
@@ -137,7 +138,11 @@ def period_ok(p, dt):
         dt = float(dt)
     except (TypeError, ValueError):
         raise ValueError(f"dt = {{dt!r}} is not a number; pass the measured sample period in s") from None
-    return math.isfinite(dt) and dt > 0.0 and abs(dt - p.T) <= p.period_tolerance * p.T
+    tol = p.period_tolerance
+    if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not (math.isfinite(tol) and tol >= 0.0):
+        raise ValueError(f"Params.period_tolerance = {{tol!r}}: give the accepted |dt - T| / T as a number "
+                         f">= 0 (PERIOD_TOLERANCE = {{PERIOD_TOLERANCE!r}} by default)")
+    return math.isfinite(dt) and dt > 0.0 and abs(dt - p.T) <= tol * p.T
 
 
 def step(p, s, x, xdot, f, g):
