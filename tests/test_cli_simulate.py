@@ -182,3 +182,43 @@ def test_a_6dof_delay_longer_than_the_run_is_refused_before_any_design():
     r = CliRunner().invoke(app, ["simulate", example, "--delay-samples", "100000"])
     assert r.exit_code == 2
     assert r.output.splitlines() == [r.output.strip()] and r.output.startswith("error: --delay-samples: 100,000 samples")
+
+
+def test_text_output_has_the_peak_normal_force_of_the_run(point_file):
+    """New-user trial: the 3-coordinate text lacked the peak normal force the 6-DOF output prints.
+    The line (same wording) and ``--json``'s ``metrics.peak_force`` are checked against the
+    trajectory of the same run, computed here: max_t n̂ᵀf(t), which on the frictionless plane is
+    also max_t ‖f(t)‖."""
+    from lyapforce.simulation.simulate import simulate, simulation_problem
+    from lyapforce.spec import load_problem
+
+    prob, _ = simulation_problem(load_problem(point_file))
+    res = simulate(prob, prob.gains)
+    n = np.asarray(prob.environment.normal, dtype=float)
+    n /= np.linalg.norm(n)
+    peak = float(max(0.0, np.max(res.f @ n)))
+    assert peak == pytest.approx(float(np.max(np.linalg.norm(res.f, axis=1))), rel=1e-9)  # frictionless
+    assert peak > 1.05 * prob.task.force  # an overshoot: the peak is not the final force
+
+    doc = _json(runner.invoke(app, ["simulate", str(point_file), "--json", "--quiet"]))
+    np.testing.assert_allclose(doc["x_final"], res.summary.x_final, rtol=0, atol=1e-12)  # the same run
+    assert doc["metrics"]["peak_force"] == pytest.approx(peak, rel=1e-12)
+
+    r = runner.invoke(app, ["simulate", str(point_file), "--quiet"])
+    assert r.exit_code == 0, r.output
+    rows = [ln for ln in r.stdout.splitlines() if ln.startswith("peak normal force ")]
+    assert len(rows) == 1
+    value, unit = rows[0].split()[-2:]
+    assert unit == "N" and float(value) == pytest.approx(peak, rel=5e-4)  # printed to 4 digits
+
+
+@pytest.mark.slow  # the 6-DOF example's bounds (about 8 s)
+def test_the_peak_normal_force_line_reads_the_same_for_3_and_6_coordinates(point_file):
+    six = str(Path(__file__).resolve().parents[1] / "examples" / "ur5_6dof.toml")
+    outs = [runner.invoke(app, ["simulate", str(point_file), "--quiet"]),
+            runner.invoke(app, ["simulate", six, "--kp", "5000", "--kd", "500", "--kf", "0", "--ki", "4",
+                                "--duration", "0.5", "--quiet"])]
+    for r in outs:
+        assert r.exit_code == 0, r.output
+        (row,) = [ln for ln in r.stdout.splitlines() if ln.startswith("peak normal force ")]
+        assert row.endswith(" N")

@@ -158,6 +158,7 @@ def print_summary(summary: Any, choice: Any, loop_text: str | None = None) -> No
         ("final force error", force_text(m.final_force_error)),
         ("final tangential error", length_text(m.final_tangential_error)),
         ("distance to x∞ (12)", length_text(m.distance_to_equilibrium)),
+        ("peak normal force", num(m.peak_force, "N", 4)),  # as the 6-DOF run prints it
         ("force overshoot", num(m.force_overshoot, "N", 4)),
         ("settling time (from x_d at rest)", num(m.settling_time, "s", 4)),
         ("contact losses", num(m.contact_losses)),
