@@ -1963,30 +1963,30 @@ def load_problem(path: str | Path) -> Problem:
     where = f"{str(p)!r}"
     why = not_a_file(p)
     if why is not None:  # a folder, a device (/dev/zero) or a pipe is not "not found"
-        raise SpecError("problem", f"file {where} {why}; give the path of a TOML problem file.")
+        raise _file_error(p, f"file {where} {why}; give the path of a TOML problem file.")
     try:
         with p.open("rb") as fh:
             raw = fh.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
-        raise SpecError("problem", f"cannot read {where}: {exc.strerror or exc}.") from None
+        raise _file_error(p, f"cannot read {where}: {exc.strerror or exc}.") from None
     if len(raw) > MAX_FILE_BYTES:
-        raise SpecError("problem", f"{where} is larger than {MAX_FILE_BYTES} bytes; "
-                                   "a problem file is a short TOML text (about 1 kB).")
+        raise _file_error(p, f"{where} is larger than {MAX_FILE_BYTES} bytes; "
+                                "a problem file is a short TOML text (about 1 kB).")
     try:
         # utf-8-sig: a leading byte-order mark (some Windows editors write one) is dropped
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         line = raw[: exc.start].count(b"\n") + 1
-        raise SpecError("problem", f"{where} is not UTF-8 text (byte {exc.start} on line {line}); "
-                                   "save it as UTF-8.") from None
+        raise _file_error(p, f"{where} is not UTF-8 text (byte {exc.start} on line {line}); "
+                                "save it as UTF-8.") from None
     _check_key_parts(text, where)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise SpecError("problem", f"{where} is not valid TOML: {exc}.") from None
+        raise _file_error(p, f"{where} is not valid TOML: {exc}.") from None
     except RecursionError:
-        raise SpecError("problem", f"{where} nests tables or lists too deeply (more than {MAX_DEPTH} "
-                                   "levels); a problem file has only the tables [bounds], [robot], ....") from None
+        raise _file_error(p, f"{where} nests tables or lists too deeply (more than {MAX_DEPTH} "
+                                "levels); a problem file has only the tables [bounds], [robot], ....") from None
     data.setdefault("name", p.stem)
     try:
         problem = problem_from_dict(data)
@@ -1999,6 +1999,14 @@ def load_problem(path: str | Path) -> Problem:
         err = SpecError(exc.field, f"{exc.message} (in {where})")
         err.path = str(p)  # the value came from this file (not from a flag)
         raise err from None
+
+
+def _file_error(path: Path, message: str) -> SpecError:
+    """An error about the problem file itself (field ``problem``), with the file's path in
+    ``path`` as an error in one of its fields has it."""
+    err = SpecError("problem", message)
+    err.path = str(path)  # type: ignore[attr-defined]
+    return err
 
 
 def problem_json_schema() -> dict[str, Any]:

@@ -16,6 +16,7 @@ __all__ = [
     "Controller",
     "Scenario",
     "Engine",
+    "ErrorKind",
 
     "Described",
     "BoundsKind",
@@ -558,3 +559,18 @@ class Engine(Described):
         "(a robot it does not cover is refused: use engine 'auto' or 'python').",
     )
     PYTHON = ("python", "the Python loop (every robot; slower)")
+
+
+class ErrorKind(Described):
+    """What ended a command without its answer: the ``error.kind`` of the error document that
+    ``--json`` prints on stdout (``{"error": {...}, "exit_code": ...}``)."""
+
+    USAGE = ("usage", "the command line cannot be parsed: an unknown option, a value that is not "
+                      "a number, a missing or extra argument (exit code 2)")
+    INPUT = ("input", "bad input: a problem-file field, a flag's value or a combination of flags "
+                      "the command refuses, a robot model that cannot be built (exit code 2)")
+    FILE = ("file", "a file or folder that cannot be read or written (exit code 2)")
+    INFEASIBLE = ("infeasible", "no gains within the limits meet the requirements (exit code 1)")
+    NUMERICAL = ("numerical", "the computation broke down numerically: inputs far outside physical "
+                              "magnitudes (exit code 1)")
+    INCOMPLETE = ("incomplete", "a budget ran out before the answer was complete (exit code 3)")

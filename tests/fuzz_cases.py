@@ -509,6 +509,7 @@ def judge(args: list[str], r: Any, path: Path | None = None) -> str:
     if ours:  # lyapforce's own error: exactly one line, naming a field, option or path
         assert len(ours) == 1, f"{args}: {err}"
         line = ours[0]
+        _json_error_contract(args, r, line)
         hint = _PARSE_HINT.search(line)
         if hint:  # a parse error of the command line (click's), printed as one line too
             assert r.exit_code == 2, f"{args}: exit {r.exit_code}: {line}"
@@ -528,6 +529,23 @@ def judge(args: list[str], r: Any, path: Path | None = None) -> str:
     assert r.exit_code == 2, f"{args}: exit {r.exit_code} without a message: {r.output[-300:]}"
     assert r.output.startswith("Usage:") and "Commands:" in r.output, f"{args}: {r.output[-400:]}"
     return "usage error"
+
+
+#: The commands that take ``--json`` (each has a schema of its document).
+_JSON_COMMANDS = ("validate", "derive", "bounds", "check", "tune", "repair", "envelope", "simulate", "campaign")
+
+
+def _json_error_contract(args: list[str], r: Any, line: str) -> None:
+    """With ``--json``, an error leaves one JSON document on stdout: the error's (its message the
+    stderr line's), or the command's own when it was printed before the error (a proof out of
+    budget, a report that failed after the design)."""
+    asked = "--json" in (args[: args.index("--")] if "--" in args else args)
+    if not (asked and args and args[0] in _JSON_COMMANDS):
+        return
+    doc = _no_nan(r.stdout)
+    if isinstance(doc.get("error"), dict):
+        assert doc["error"]["message"].startswith(line.removeprefix("error: ")), f"{args}: {doc['error']} vs {line}"
+        assert doc["exit_code"] == r.exit_code, f"{args}: {doc}"
 
 
 def tally() -> Counter[str]:

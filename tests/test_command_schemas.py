@@ -119,7 +119,7 @@ def test_the_cases_print_what_they_are_for(printed: dict[str, dict]) -> None:
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_schema_refuses_a_document_without_a_required_key(case: str, printed: dict[str, dict]) -> None:
     doc, command = printed[case], case.split("-")[0]
-    schema = _shipped(command)
+    schema = _shipped(command)["else"]  # the command's own document (`then`: the error document)
     branches = schema.get("anyOf", [schema])
     required = set.intersection(*(set(b["required"]) for b in branches))
     for key in sorted(required)[:3]:

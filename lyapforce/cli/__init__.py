@@ -56,13 +56,56 @@ _UsageError = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "Usage
 
 
 class _PlainUsageError(_UsageError):
-    """A parser's usage error shown as one line, ``error: ...`` (exit code 2, click's own)."""
+    """A parser's usage error shown as one line, ``error: ...`` (exit code 2, click's own).
+
+    When the command takes ``--json`` and it was given, the error is also the one JSON document
+    on stdout (:func:`lyapforce.cli._codes.error_document`, kind ``usage``), as every other error
+    of such a command is; ``field`` names the option or argument when click says which.
+    """
+
+    field: str | None = None
+    json: bool = False
 
     def show(self, file: Any = None) -> None:
         text = " ".join(self.format_message().split()).rstrip(".")
         text = text[:1].lower() + text[1:]
         hint = f" (see '{self.ctx.command_path} --help')" if self.ctx is not None else ""
         typer.echo(f"error: {text}{hint}.", file=file, err=True)
+        if self.json:
+            from lyapforce.cli._codes import error_document, write_error_document
+            from lyapforce.status import ErrorKind
+
+            write_error_document(error_document(f"{text}{hint}.", self.exit_code, kind=ErrorKind.USAGE,
+                                                field=self.field))
+
+
+#: Key of the click context's ``meta`` under which the command being run is kept (a parser
+#: error raised without a context, e.g. a value given to a flag, still knows its command).
+_COMMAND_KEY = "lyapforce.cli.command"
+
+
+def _json_wanted(ctx: Any, group_ctx: Any = None) -> bool:
+    """Whether the command of the error's context ``ctx`` (without one: the command the group
+    ``group_ctx`` resolved) takes ``--json`` and the command line gave it."""
+    from lyapforce.cli._codes import JSON_ARGS_KEY, json_asked
+
+    where = ctx if ctx is not None else group_ctx
+    if where is None:
+        return False
+    command = ctx.command if ctx is not None else group_ctx.meta.get(_COMMAND_KEY)
+    takes = command is not None and any("--json" in getattr(p, "opts", ()) for p in command.params)
+    return takes and json_asked(where.meta.get(JSON_ARGS_KEY, ()))
+
+
+def _param_name(exc: Any) -> str | None:
+    """The option (its longest spelling) or argument a click usage error is about, if it says."""
+    if getattr(exc, "option_name", None):  # NoSuchOption, BadOptionUsage
+        return str(exc.option_name)
+    param = getattr(exc, "param", None)
+    if param is None:
+        return None
+    opts = [o for o in getattr(param, "opts", ()) if o.startswith("-")]
+    return max(opts, key=len) if opts else getattr(param, "name", None)
 
 
 #: (command, option) -> what to do instead, for an option a user may expect a command to take.
@@ -83,14 +126,17 @@ def _usage_message(exc: Any) -> str:
 
 
 @contextlib.contextmanager
-def _plain_usage_errors() -> Iterator[None]:
+def _plain_usage_errors(group_ctx: Any = None) -> Iterator[None]:
     try:
         yield
     except _UsageError as exc:
         # A bare `lyapforce` raises NoArgsIsHelpError to print the help page: left as it is.
         if isinstance(exc, _PlainUsageError) or type(exc).__name__ == "NoArgsIsHelpError":
             raise
-        raise _PlainUsageError(_usage_message(exc), exc.ctx) from None
+        plain = _PlainUsageError(_usage_message(exc), exc.ctx)
+        plain.field = _param_name(exc)
+        plain.json = _json_wanted(exc.ctx, group_ctx)
+        raise plain from None
 
 
 class _Commands(MutableMapping):
@@ -158,12 +204,22 @@ class _Group(TyperGroup):
 
     def make_context(self, info_name: str | None, args: list[str], parent: Any = None,
                      **extra: Any) -> Any:
+        from lyapforce.cli._codes import JSON_ARGS_KEY
+
+        given = list(args)
         with _plain_usage_errors():
-            return super().make_context(info_name, args, parent, **extra)
+            ctx = super().make_context(info_name, args, parent, **extra)
+        ctx.meta[JSON_ARGS_KEY] = given  # shared with the command's context: was --json asked?
+        return ctx
 
     def invoke(self, ctx: Any) -> Any:
-        with _plain_usage_errors():
+        with _plain_usage_errors(ctx):
             return super().invoke(ctx)
+
+    def resolve_command(self, ctx: Any, args: list[str]) -> Any:
+        name, cmd, rest = super().resolve_command(ctx, args)
+        ctx.meta[_COMMAND_KEY] = cmd  # for a usage error raised without a context (_json_wanted)
+        return name, cmd, rest
 
 
 app = typer.Typer(

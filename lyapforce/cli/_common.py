@@ -8,6 +8,7 @@ import functools
 import inspect
 import json
 import os
+import re
 import signal
 import sys
 import threading
@@ -45,10 +46,10 @@ from lyapforce.spec import (
     positive_number,
     to_dict,
 )
-from lyapforce.status import BoundsKind
+from lyapforce.status import BoundsKind, ErrorKind
 
 __all__ = [
-    "guarded", "emit_json", "fail", "load_problem_arg", "output_path", "USAGE_ERROR", "INTERRUPTED",
+    "guarded", "emit_json", "fail", "json_requested", "load_problem_arg", "output_path", "USAGE_ERROR", "INTERRUPTED",
     "TERMINATED", "EXIT_MET", "EXIT_NOT_MET", "EXIT_INCOMPLETE", "EXIT_TERMINATED", "EXIT_CODES_TEXT",
     "BROKEN_PIPE", "num", "ProblemArg", "GivenGainsProblemArg", "KpOpt", "KdOpt", "KfOpt", "KiOpt", "LambdaMaxOpt", "PhiOpt",
     "LambdaMinOpt", "KMinOpt", "KMaxOpt", "JsonFlag", "QuietFlag", "IntegralOpt", "IntegralLimitOpt",
@@ -68,6 +69,8 @@ from lyapforce.cli._codes import (  # noqa: E402
     INTERRUPTED,
     TERMINATED,
     USAGE_ERROR,
+    error_document,
+    write_error_document,
 )
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -92,10 +95,57 @@ def num(value: float | int | bool | None, unit: str = "", sig: int = 6) -> str:
     return fmt(value, sig, unit=unit, plain=True)
 
 
-def fail(message: str, code: int = USAGE_ERROR) -> None:
-    """Print ``error: message`` on stderr and exit with ``code`` (no traceback)."""
+def fail(message: str, code: int = USAGE_ERROR, *, kind: str | None = None, field: str | None = None,
+         file: str | None = None) -> None:
+    """Print ``error: message`` on stderr and exit with ``code`` (no traceback).
+
+    With ``--json`` given to a command that takes it, stdout gets the error document too
+    (:func:`lyapforce.cli._codes.error_document`), unless the command already printed its own
+    document (a proof out of budget prints its partial bounds, then ends here with exit 3).
+
+    Parameters
+    ----------
+    message : str
+        What is wrong and what to do.
+    code : int
+        The exit code (2: bad input).
+    kind : str, optional
+        The document's :class:`~lyapforce.status.ErrorKind` (default: ``incomplete`` for exit
+        code 3, else ``input``).
+    field : str, optional
+        The flag or field at fault (default: a leading ``--flag:`` of ``message``).
+    file : str, optional
+        The file the value came from, or that could not be accessed.
+    """
+    _fail(message, code, kind=kind, field=field, file=file, run=_RUNS[-1] if _RUNS else None)
+
+
+def _fail(message: str, code: int, *, kind: str | None, field: str | None, file: str | None,
+          run: _Run | None) -> None:
+    """:func:`fail` for the command ``run`` (None: none is running)."""
     typer.echo(f"error: {message}", err=True)
+    if json_requested() and not (run is not None and run.json_printed):
+        if kind is None:
+            kind = ErrorKind.INCOMPLETE if code == EXIT_INCOMPLETE else ErrorKind.INPUT
+        if field is None:
+            lead = _LEADING_FLAG.match(message)
+            field = None if lead is None else lead.group(1)
+        write_error_document(error_document(message, code, kind=kind, field=field, file=file,
+                                            warnings=_warning_texts(run.caught) if run is not None else []))
     raise typer.Exit(code)
+
+
+#: A message that starts by naming its flag, ``--x-inf: expected ...``.
+_LEADING_FLAG = re.compile(r"^(--[^\s:]+): ")
+
+
+def json_requested() -> bool:
+    """Whether the running command takes ``--json`` and was given it (False outside a command)."""
+    ctx = _click_context()
+    if ctx is None or ctx.command is None:
+        return False
+    name = next((p.name for p in ctx.command.params if "--json" in getattr(p, "opts", ())), None)
+    return name is not None and bool(ctx.params.get(name))
 
 
 # Warnings a user cannot act on (library deprecations) are not recorded at all.
@@ -107,8 +157,17 @@ def _record_warnings() -> warnings.catch_warnings:
     return warnings.catch_warnings(record=True)
 
 
-#: The warnings the running command has recorded so far (:func:`guarded`), for ``--json``.
-_RECORDED: list[list[warnings.WarningMessage]] = []
+@dataclass
+class _Run:
+    """One running command (:func:`guarded`): the warnings it has recorded so far (for
+    ``--json``) and whether its ``--json`` document is out (then an error prints no second one)."""
+
+    caught: list[warnings.WarningMessage] = dataclasses.field(default_factory=list)
+    json_printed: bool = False
+
+
+#: The running commands (:func:`guarded`), innermost last.
+_RUNS: list[_Run] = []
 
 
 def _warning_texts(caught: list[warnings.WarningMessage]) -> list[str]:
@@ -170,7 +229,7 @@ FLAG_FIELDS = {
     "robot.lock_values": "lock_values", "robot.payload": "payload",
     "workspace.branch": "branch", "workspace.e_max": "e_max", "safety_factor": "safety_factor",
     "design.robustness_min": "robustness",
-    "scenario": "scenario", "controller": "controller", "integrator": "integrator",
+    "scenario": "scenario", "controller": "controller", "integrator": "integrator", "solver": "solver",
 }
 
 
@@ -207,6 +266,16 @@ def flag_for(field: str) -> str | None:
     return max(option.opts, key=len)
 
 
+def _error_field(exc: LyapforceError) -> tuple[str | None, str | None]:
+    """The flag or field an error is about (the flag when a flag gave the value) and the file the
+    value came from, for the ``--json`` error document; (None, None) when it names neither."""
+    if not isinstance(exc, SpecError):
+        return None, None
+    path = getattr(exc, "path", None)
+    flag = flag_for(exc.field) if path is None else None
+    return flag or exc.field, path
+
+
 def _as_given(exc: LyapforceError) -> str:
     """The error's text, naming the flag rather than the field when a flag gave the value."""
     if isinstance(exc, SpecError) and getattr(exc, "path", None) is None:
@@ -228,16 +297,19 @@ def guarded(fn: F) -> F:
     - SIGTERM (once :func:`lyapforce.runtime.interrupt.catch_sigterm` is in place, as the
       console script does): the same clean-up, then ``error: terminated.``, exit 143.
     - A closed stdout (``| head -1``): nothing printed, exit 141.
+    - With ``--json``, an error (exit 1, 2 or 3) also prints one JSON document on stdout,
+      ``{"error": {"kind", "message", "field", "file"}, "exit_code", "warnings"}``
+      (:func:`fail`), unless the command's own document is already out.
     """
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
-        caught: list[warnings.WarningMessage] = []
+        run = _Run()
         try:
             try:
                 with _record_warnings() as rec, _interrupt.noted():
-                    caught = rec  # type: ignore[assignment]
-                    _RECORDED.append(caught)
+                    run.caught = rec  # type: ignore[assignment]
+                    _RUNS.append(run)
                     warnings.simplefilter("default")
                     for category in _IGNORED:
                         warnings.simplefilter("ignore", category)
@@ -256,27 +328,31 @@ def guarded(fn: F) -> F:
                     _flush_stdout()  # a closed pipe or a full disk shows here, not at exit
                     return out
             finally:
-                if _RECORDED and _RECORDED[-1] is caught:
-                    _RECORDED.pop()
-                _print_warnings(caught)
+                if _RUNS and _RUNS[-1] is run:
+                    _RUNS.pop()
+                _print_warnings(run.caught)
         except KeyboardInterrupt:  # Terminated (SIGTERM) included: exit 143
             raise typer.Exit(_ending_on_interrupt()) from None
         except BrokenPipeError:
             _silence_stdout()
             raise typer.Exit(BROKEN_PIPE) from None
         except InfeasibleError as exc:  # no gains meet the requirements: "not met", not bad input
-            fail(_as_given(exc), code=EXIT_NOT_MET)
+            _fail(_as_given(exc), EXIT_NOT_MET, kind=ErrorKind.INFEASIBLE, field=None, file=None, run=run)
         except ProofBudgetError as exc:  # a budget ran out before the answer was complete
-            fail(_as_given(exc), code=EXIT_INCOMPLETE)
+            _fail(_as_given(exc), EXIT_INCOMPLETE, kind=ErrorKind.INCOMPLETE, field=None, file=None, run=run)
         except LyapforceError as exc:
-            fail(_as_given(exc))
+            field, file = _error_field(exc)
+            _fail(_as_given(exc), USAGE_ERROR, kind=ErrorKind.INPUT, field=field, file=file, run=run)
         except (np.linalg.LinAlgError, FloatingPointError) as exc:
             # A safety net: extreme but admitted inputs can still break a factorisation.
-            fail(f"the computation broke down numerically ({exc}); the inputs are probably far "
-                 "outside physical magnitudes: check their units.", code=1)
+            _fail(f"the computation broke down numerically ({exc}); the inputs are probably far "
+                  "outside physical magnitudes: check their units.", 1, kind=ErrorKind.NUMERICAL, field=None,
+                  file=None, run=run)
         except OSError as exc:  # a file that cannot be read or written: say which, no traceback
-            where = f" {str(exc.filename)!r}" if getattr(exc, "filename", None) else ""
-            fail(f"cannot access{where}: {exc.strerror or exc}.")
+            name = getattr(exc, "filename", None)
+            where = f" {str(name)!r}" if name else ""
+            _fail(f"cannot access{where}: {exc.strerror or exc}.", USAGE_ERROR, kind=ErrorKind.FILE, field=None,
+                  file=str(name) if name else None, run=run)
         except Exception as exc:  # a Ctrl-C wrapped by a library (numba: SystemError from it)
             if not interrupted(exc):
                 raise
@@ -322,8 +398,10 @@ def emit_json(obj: Any, *, with_warnings: bool = True) -> None:
     """
     doc = to_dict(obj)
     if with_warnings and isinstance(doc, dict):
-        doc = {**doc, "warnings": _warning_texts(_RECORDED[-1]) if _RECORDED else []}
+        doc = {**doc, "warnings": _warning_texts(_RUNS[-1].caught) if _RUNS else []}
     text = json.dumps(doc, indent=2, allow_nan=False) + "\n"
+    if _RUNS:  # from here on an error prints no second document (stdout holds one)
+        _RUNS[-1].json_printed = True
     try:
         sys.stdout.write(text)
     except BrokenPipeError:

@@ -3,8 +3,10 @@
 One schema per command that prints ``--json`` (:data:`COMMANDS`), each a draft 2020-12 schema
 with its ``$id``, built from the dataclasses whose :func:`lyapforce.spec.to_dict` the document
 holds (:mod:`lyapforce.export.schema`) and the keys :mod:`lyapforce.export.design_json` adds
-(``derive``'s document, the derivation's sympy strings, is described key by key).
-They are shipped as ``lyapforce/data/commands/COMMAND.schema.json`` (:func:`schema_path`);
+(``derive``'s document, the derivation's sympy strings, is described key by key). Each schema
+also takes the one error document every such command prints instead when it ends without its
+answer (:func:`error_schema`: ``if`` the document has an ``error`` object, ``then`` that shape,
+``else`` the command's own). They are shipped as ``lyapforce/data/commands/COMMAND.schema.json`` (:func:`schema_path`);
 ``python -m lyapforce.export.command_schemas`` regenerates them, and a test fails until the
 shipped files equal this module's output.
 """
@@ -27,7 +29,8 @@ from lyapforce.export.schema import (
     with_properties,
 )
 
-__all__ = ["COMMANDS", "SCHEMA_DIR", "command_schema", "schema_path", "write_command_schemas", "main"]
+__all__ = ["COMMANDS", "SCHEMA_DIR", "ERROR_TEXT", "command_schema", "error_schema", "schema_path",
+           "write_command_schemas", "main"]
 
 #: Where the shipped schemas live: one ``COMMAND.schema.json`` per command.
 SCHEMA_DIR = Path(__file__).resolve().parents[1] / "data" / "commands"
@@ -311,9 +314,50 @@ def command_schema(command: str) -> dict[str, Any]:
         "a float that is not finite is written as null."
         + ("" if command in _WITHOUT_WARNINGS else
            " `warnings`: each warning the command raised (a solver inaccurate, bounds not covering the ball, ...), "
-           "once, as stderr prints it after `warning:`."),
-        **doc,
+           "once, as stderr prints it after `warning:`.")
+        + f" {ERROR_TEXT}",
+        # an error document (its `error` an object) is checked against the error's shape, any other
+        # document against the command's own
+        "if": {"required": ["error"], "properties": {"error": {"type": "object"}}},
+        "then": error_schema(),
+        "else": doc,
     }
+
+
+#: What every command schema says of the error document.
+ERROR_TEXT = ("When the command ends without its answer (bad input, exit code 2; no feasible gains or a "
+              "numerical breakdown, 1; a budget out, 3) it prints instead the error document "
+              "{\"error\": {\"kind\", \"message\", \"field\", \"file\"}, \"exit_code\", \"warnings\"} "
+              "(`then` below; the command's own document is `else`), with the message stderr prints after "
+              "`error:`.")
+
+
+def error_schema() -> dict[str, Any]:
+    """The error document every command with ``--json`` prints when it ends without its answer
+    (:func:`lyapforce.cli._codes.error_document`).
+
+    Returns
+    -------
+    dict
+        A closed object schema: ``error`` (``kind``, ``message``, ``field``, ``file``),
+        ``exit_code`` and ``warnings``.
+    """
+    from lyapforce.status import ErrorKind
+
+    maybe = {"type": ["string", "null"]}
+    error = obj({
+        "kind": {"enum": [str(k) for k in ErrorKind],
+                 "description": "; ".join(f"{k}: {k.meaning}" for k in ErrorKind) + "."},
+        "message": {"type": "string", "description": "the message stderr prints after `error:`"},
+        "field": dict(maybe, description="the flag (when a flag gave the value) or the problem-file field at "
+                                         "fault, e.g. `--kp` or `gains.kp`; null when the error names neither"),
+        "file": dict(maybe, description="the file the offending value came from, or that could not be read or "
+                                        "written; null when none"),
+    })
+    doc = obj({"error": dict(error, additionalProperties=False),
+               "exit_code": {"enum": [1, 2, 3], "description": "the command's exit code"},
+               "warnings": _STRINGS})
+    return dict(doc, additionalProperties=False)
 
 
 #: Commands whose document is data to read back (the problem as read), without ``warnings``.
