@@ -520,10 +520,12 @@ def judge(args: list[str], r: Any, path: Path | None = None) -> str:
         assert named or r.exit_code in (1, 3), f"{args}: names no field or path: {line}"
         return {2: "input error", 3: "proof incomplete"}.get(r.exit_code, "failure")
     if r.exit_code == 1 and args[0] == "check":  # valid input, gains not certified: the verdict says so
-        if "--json" in args:
-            assert _no_nan(r.stdout)["certified"] is False, f"{args}: {r.stdout[-300:]}"
+        if "--json" in args:  # (41)-(43) fail, or a digital loop at the problem's T is unstable
+            doc = _no_nan(r.stdout)
+            assert doc["certified"] is False or doc["sample_period_status"] == "violated", f"{args}: {r.stdout[-300:]}"
         else:
-            assert "NOT certified (exit code 1)" in r.stdout, f"{args}: {r.stdout[-300:]}"
+            head = r.stdout.splitlines()[0] if r.stdout else ""
+            assert head.startswith("verdict: NOT certified") and "(exit code 1)" in head, f"{args}: {r.stdout[-300:]}"
         return "not certified"
     # Without an `error:` line, only the help page of a bare `lyapforce` (exit 2, click's rule).
     assert r.exit_code == 2, f"{args}: exit {r.exit_code} without a message: {r.output[-300:]}"

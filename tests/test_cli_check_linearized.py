@@ -56,23 +56,6 @@ def test_half_a_stiffness_range_is_a_usage_error(command, flag):
     assert "give both --k-min and --k-max" in result.output
 
 
-def test_check_of_a_digital_problem_says_the_digital_loop_was_not_checked():
-    """check answers the continuous-time theorem; on a problem with a sample period and a sensor
-    it names the loop it left out and the commands that answer it (and says nothing of the kind
-    without a problem file, which has no loop)."""
-    from pathlib import Path
-
-    sensor = str(Path(__file__).resolve().parents[1] / "examples" / "ur5_sensor.toml")
-    r = runner.invoke(app, ["check", sensor, "--kp", "5000", "--kd", "500", "--kf", "0",
-                            "--ki", "4.83"])
-    assert r.exit_code == 0, r.output
-    last = r.stdout.strip().splitlines()[-1]
-    assert last.startswith("not checked here, the problem's digital loop: ZOH at T = 1 ms")
-    assert "100 Hz second-order" in last and "2-sample sensor delay" in last and "lyapforce envelope" in last
-    r = runner.invoke(app, ["check", "--kp", "5000", "--kd", "500", "--kf", "0", "--ki", "4.83", *BOUNDS])
-    assert "not checked here" not in r.stdout
-
-
 def test_check_json_says_when_the_error_ball_leaves_the_box(tmp_path):
     """The certificate rests on bounds sampled over the workspace box; when the theorem's error
     ball around the equilibrium leaves that box, ``check --json`` says so in

@@ -22,6 +22,7 @@ from lyapforce.export.command_schemas import COMMANDS, command_schema, schema_pa
 ROOT = Path(__file__).resolve().parents[1]
 POINT = str(ROOT / "examples" / "point_mass.toml")
 UR5_6DOF = str(ROOT / "examples" / "ur5_6dof.toml")
+UR5_SENSOR = str(ROOT / "examples" / "ur5_sensor.toml")
 GAINS = ["--kp", "400", "--kd", "60", "--kf", "1", "--ki", "5"]
 GAINS6 = ["--kp", "5000", "--kd", "500", "--kf", "0", "--ki", "4"]
 BOX6 = ["--robot", "ur5", "--dof", "6", "--workspace", "0.38:0.46,-0.05:0.05,0.12:0.18",
@@ -78,6 +79,8 @@ CASES = {
     "bounds-proof-incomplete": ([*PROOF, "--max-boxes", "1", "--tol", "0.001", "--quiet"], 3),
     "check": (["check", POINT, *GAINS], 0),
     "check-not-certified": (["check", POINT, "--kp", "4000", "--kd", "5", "--kf", "1", "--ki", "5"], 1),
+    # (41)-(43) hold, the digital loop at T (filter and delay in it) does not: exit 1, certified true
+    "check-digital-violated": (["check", UR5_SENSOR, "--kp", "5000", "--kd", "500", "--kf", "5", "--ki", "40"], 1),
     "tune": (["tune", POINT, "--quiet"], 0),
     "repair": (["repair", POINT, "--kp", "4000", "--kd", "5", "--kf", "1", "--ki", "5"], 0),
     "envelope": (["envelope", POINT, *GAINS, "--no-confirm", "--quiet"], 0),
@@ -108,6 +111,9 @@ def test_the_cases_print_what_they_are_for(printed: dict[str, dict]) -> None:
     assert printed["check"]["certified"] is True and "repair_command" not in printed["check"]
     assert printed["check-not-certified"]["certified"] is False
     assert printed["check-not-certified"]["repair_command"].startswith("lyapforce repair")
+    assert printed["check-digital-violated"]["certified"] is True
+    assert printed["check-digital-violated"]["sample_period_status"] == "violated"
+    assert printed["check-digital-violated"]["sampled"]["stable"] is False
     assert printed["bounds-proof"]["complete"] is True and "error" not in printed["bounds-proof"]
     assert printed["bounds-proof-incomplete"]["complete"] is False and printed["bounds-proof-incomplete"]["error"]
     assert printed["bounds-6dof"]["coordinates"] is not None and printed["bounds"]["coordinates"] is None

@@ -1,8 +1,11 @@
 """``lyapforce check``: are these gains certified? The ρ window, each condition's slack, margins.
 
-A thin layer over :func:`lyapforce.analysis.conditions.check`. Exit codes, for scripts: 0 when the gains
-are certified, 1 when they are valid input but not certified, 2 for bad input (a message on
-stderr, no traceback).
+A thin layer over :func:`lyapforce.analysis.conditions.check`. On a problem with a sample period
+(a digital controller) the digital loop at T is judged too, as ``tune`` judges given gains
+(:func:`lyapforce.gains.workflow.sample_period_verdict`): conditions (41)-(43) are those of the
+continuous-time theorem and say nothing of it. Exit codes, for scripts: 0 when the gains are
+certified (and the digital loop, if any, stable on its scan), 1 when they are valid input but not
+certified or the digital loop is unstable, 2 for bad input (a message on stderr, no traceback).
 """
 
 from __future__ import annotations
@@ -26,18 +29,24 @@ from lyapforce.cli._common import (
     override_flags,
     rho_window_text,
     robustness_text,
+    stage,
 )
 from lyapforce.export.design_json import check_document
-from lyapforce.gains.workflow import problem_bounds
-from lyapforce.presentation.format import gain_flags_text, linearized_verdict_text, prose
+from lyapforce.gains.workflow import problem_bounds, sample_period_verdict
+from lyapforce.presentation.format import (
+    gain_flags_text,
+    linearized_verdict_text,
+    prose,
+    sampled_verdict_text,
+)
 from lyapforce.spec import positive_number
-from lyapforce.status import LINEAR_SEARCH_ANY_SPD, BoundsKind, theorem_scope
+from lyapforce.status import LINEAR_SEARCH_ANY_SPD, BoundsKind, SamplePeriodStatus, theorem_scope
 
 if TYPE_CHECKING:  # the conditions are imported when the command runs, not for --help
     from lyapforce.analysis.conditions import CheckResult
 
-__all__ = ["register", "check_command", "render_check", "render_headline",
-           "repair_command_line", "EXIT_CERTIFIED", "EXIT_NOT_CERTIFIED"]
+__all__ = ["register", "check_command", "render_check", "render_headline", "verdict_text", "exit_code",
+           "repair_command_line", "EXIT_CERTIFIED", "EXIT_NOT_CERTIFIED", "DIGITAL_EVIDENCE"]
 
 #: Exit code of ``check`` when the gains are certified.
 EXIT_CERTIFIED = 0
@@ -73,7 +82,7 @@ SLACK_UNITS = {"41": "N·s/m", "42": "1/s", "43": "N/m"}
 
 
 
-def render_check(res: CheckResult, *, per_unit_stiffness: bool = False, m: int = 3) -> str:
+def render_check(res: CheckResult, *, per_unit_stiffness: bool = False, m: int = 3, digital: bool = False) -> str:
     """Human-readable summary of a :class:`~lyapforce.analysis.conditions.CheckResult`.
 
     Parameters
@@ -86,6 +95,9 @@ def render_check(res: CheckResult, *, per_unit_stiffness: bool = False, m: int =
     m : int
         The operational coordinates' number (6 for the whole arm): the −V̇ bound is
         ``Q₃₈ ⊗ I_m``, whose eigenvalues are Q₃₈'s whatever m.
+    digital : bool
+        The problem's controller is digital: the verdict line says it is that of (41)-(43),
+        for continuous time (the headline gives the digital loop's).
 
     Returns
     -------
@@ -96,7 +108,8 @@ def render_check(res: CheckResult, *, per_unit_stiffness: bool = False, m: int =
         f"gains: {gains_text(g)}",
         f"bounds: {bounds_text(b)}",
         "",
-        f"verdict: {'CERTIFIED' if res.certified else 'NOT certified'}",
+        f"{'conditions (41)-(43), continuous time' if digital else 'verdict'}: "
+        f"{'CERTIFIED' if res.certified else 'NOT certified'}",
         f"ρ window: {rho_window_text(res.rho_interval)}",
         f"ρ used: {num(res.rho)} 1/s ({res.rho_rule})",
         "",
@@ -182,7 +195,8 @@ def repair_command_line(
 
 def render_headline(  # noqa: ANN001 - lazily imported types
     res: CheckResult, lin=None, stiffness=None, *, kind: BoundsKind = BoundsKind.GIVEN, problem: Path | None = None,
-    region=None, covers: str | None = None,
+    region=None, covers: str | None = None, sample_period: SamplePeriodStatus = SamplePeriodStatus.CONTINUOUS,
+    sampled=None,
 ) -> str:
     """The verdict with its scope and, when not certified, what the linearised loop does and how to repair.
 
@@ -204,16 +218,23 @@ def render_headline(  # noqa: ANN001 - lazily imported types
         (:func:`lyapforce.gains.region.problem_region`), shown when certified.
     covers : str, optional
         Which arm, box and IK branches the bounds cover (:func:`lyapforce.cli._common.coverage_text`).
+    sample_period : SamplePeriodStatus
+        The digital loop's status at the problem's T (``continuous``: no digital loop).
+    sampled : SampledVerdict, optional
+        Its verdict (:func:`lyapforce.gains.workflow.sample_period_verdict`).
 
     Returns
     -------
     str
     """
-    verdict = "CERTIFIED" if res.certified else "NOT certified"
     lines = [
-        f"verdict: {verdict} (exit code {EXIT_CERTIFIED if res.certified else EXIT_NOT_CERTIFIED})",
+        f"verdict: {verdict_text(res, sample_period, sampled)}",
         f"  scope: {theorem_scope(kind, certified=res.certified).describe()}",
     ]
+    if sampled is not None:
+        lines.append(f"  {sampled_verdict_text(sampled, plain=True)}; {DIGITAL_EVIDENCE}")
+        if sample_period is SamplePeriodStatus.VIOLATED:
+            lines.append(f"  what to do: {sample_period.hint}")
     if covers is not None:
         lines.append(f"  covers: {covers}")
     if res.certified and region is not None:
@@ -227,6 +248,62 @@ def render_headline(  # noqa: ANN001 - lazily imported types
             )
         lines.append(f"  nearest certified gains, found by running: {repair_command_line(res, stiffness, problem)}")
     return "\n".join(lines)
+
+
+#: What the digital loop's verdict rests on, after it on the headline.
+DIGITAL_EVIDENCE = ("the linearised sampled-data loop, B and k frozen: evidence for the digital controller, "
+                    "not a proof (the theorem of (41)-(43) is continuous-time)")
+
+
+def exit_code(res: CheckResult, sample_period: SamplePeriodStatus = SamplePeriodStatus.CONTINUOUS) -> int:
+    """``check``'s exit code: 0 when the gains are certified and a digital loop is not unstable, else 1.
+
+    Parameters
+    ----------
+    res : CheckResult
+        The check of (41)-(43).
+    sample_period : SamplePeriodStatus
+        The digital loop's status at the problem's T.
+
+    Returns
+    -------
+    int
+    """
+    return EXIT_CERTIFIED if res.certified and sample_period.ok else EXIT_NOT_CERTIFIED
+
+
+def verdict_text(res: CheckResult, sample_period: SamplePeriodStatus = SamplePeriodStatus.CONTINUOUS,
+                 sampled=None) -> str:  # noqa: ANN001 - SampledVerdict, imported lazily
+    """The headline's verdict with the exit code: CERTIFIED or not, and for a digital
+    controller what the word covers (the conditions are the continuous-time theorem's).
+
+    Parameters
+    ----------
+    res : CheckResult
+        The check of (41)-(43).
+    sample_period : SamplePeriodStatus
+        The digital loop's status at the problem's T (``continuous``: no digital loop).
+    sampled : SampledVerdict, optional
+        Its verdict.
+
+    Returns
+    -------
+    str
+        ``"CERTIFIED (exit code 0)"``; for a digital controller, e.g. ``"CERTIFIED (exit code 0):
+        conditions (41)-(43), for continuous time; the digital loop at T = 0.001 s is stable on its
+        scan (below)"``.
+    """
+    code = f"(exit code {exit_code(res, sample_period)})"
+    if sampled is None:
+        return f"{'CERTIFIED' if res.certified else 'NOT certified'} {code}"
+    loop = f"the digital loop at T = {num(sampled.sample_period, 's', 4)}"
+    if not res.certified:
+        return (f"NOT certified {code}: conditions (41)-(43) fail; {loop} is "
+                f"{'stable' if sampled.stable else 'UNSTABLE'} on its scan (below)")
+    if sample_period is SamplePeriodStatus.VIOLATED:
+        return (f"NOT certified for this digital loop {code}: {loop} is UNSTABLE (below); conditions "
+                "(41)-(43) hold, for continuous time only")
+    return f"CERTIFIED {code}: conditions (41)-(43), for continuous time; {loop} is stable on its scan (below)"
 
 
 @guarded
@@ -245,8 +322,14 @@ def check_command(
     --k-min/--k-max, else a given problem file's. Without PROBLEM the built-in default problem
     is not used: the flags must give the gains and both --lambda-max and --phi.
 
-    Exit code: 0 when the gains are certified, 1 when they are valid input but not certified,
-    2 on bad input.
+    A problem with a sample period T > 0 (a digital controller, with its [sensor] and
+    computation delay) has its digital loop judged too, as `lyapforce tune` judges given gains:
+    the sampled-data loop at T on a scan of (β, k) over [λ_m, λ_M] × [k_min, k_max], evidence
+    rather than a proof; (41)-(43) are the continuous-time theorem's. `lyapforce envelope` gives
+    the loop's largest stable stiffness.
+
+    Exit code: 0 when the gains are certified, 1 when they are valid input but not certified
+    (also when the digital loop is unstable on its scan), 2 on bad input.
     """
     pb = None
     if problem is None:
@@ -266,6 +349,12 @@ def check_command(
     )
 
     res = check(gains, bounds, rho=rho, stiffness=stiffness)
+    # The conditions are the continuous-time theorem's: a digital controller's loop at T is
+    # judged as tune judges given gains (about 0.1-0.3 s).
+    status, sampled = SamplePeriodStatus.CONTINUOUS, None
+    if problem is not None and float(prob.simulation.sample_period) > 0:
+        with stage("check: the digital loop at T (sampled-data scan)", quiet or as_json):
+            status, sampled = sample_period_verdict(prob, bounds, gains)
     # Beside the certificate, the eigenvalue verdict of the linearised loop (27) over
     # the inertia bounds and the stiffness range; it needs the range, so only when one is given.
     lin = None
@@ -275,31 +364,27 @@ def check_command(
         lin = linearized_verdict(gains, bounds, stiffness)
     if as_json:
         emit_json(check_document(res, kind, pb, lin, repair_command=None if res.certified
-                                 else repair_command_line(res, stiffness, problem)))
+                                 else repair_command_line(res, stiffness, problem),
+                                 sample_period=status, sampled=sampled))
     else:
         region = None
-        if problem is not None and res.certified:  # the problem file gives the task and e_max
+        if problem is not None and res.certified and status.ok:  # the problem file gives the task and e_max
             from lyapforce.gains.region import problem_region
 
             found = problem_region(prob, gains, bounds)
             region = None if found is None else (*found, prob.workspace is None)
         covers = None if pb is None else coverage_text(pb.result, gains.kp, pb.ball_outside, kd=gains.kd)
-        typer.echo(render_headline(res, lin, stiffness, kind=kind, problem=problem, region=region, covers=covers))
+        typer.echo(render_headline(res, lin, stiffness, kind=kind, problem=problem, region=region, covers=covers,
+                                   sample_period=status, sampled=sampled))
         typer.echo("")
         six = pb is not None and pb.result.coordinates is not None
-        typer.echo(render_check(res, per_unit_stiffness=stiffness is None, m=6 if six else 3))
+        typer.echo(render_check(res, per_unit_stiffness=stiffness is None, m=6 if six else 3,
+                                digital=sampled is not None))
         typer.echo("")
         typer.echo(render_linearized(lin))
-        if problem is not None and float(prob.simulation.sample_period) > 0:
-            # check answers the continuous-time theorem only: say what of the problem it left out
-            from lyapforce.analysis.digital_loop import DigitalLoop
-
-            typer.echo("")
-            loop = DigitalLoop.from_problem(prob).describe().rstrip(".")
-            typer.echo(f"not checked here, the problem's {loop} (`lyapforce envelope` or `lyapforce tune` "
-                       "answer it).")
-    if not res.certified:
-        raise typer.Exit(EXIT_NOT_CERTIFIED)
+    code = exit_code(res, status)
+    if code != EXIT_CERTIFIED:
+        raise typer.Exit(code)
 
 
 #: Suffixes of an exported parameter file (``lyapforce export --format json|yaml``).

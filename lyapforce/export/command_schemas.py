@@ -146,12 +146,20 @@ def _bounds() -> dict[str, Any]:
 def _check() -> dict[str, Any]:
     from lyapforce.analysis.conditions import CheckResult
     from lyapforce.analysis.linear import LinearizedVerdict
+    from lyapforce.analysis.sampled import SampledVerdict
+    from lyapforce.status import SamplePeriodStatus
 
     schema = _merged(
         dataclass_schema(CheckResult), optional=("six_dof", "repair_command"),
         bounds=_bounds_block(), six_dof=six_dof_schema(), linearized=nullable(dataclass_schema(LinearizedVerdict)),
         scope=scope_schema(), robustness_rho=NUMBER, linearized_scope=nullable(scope_schema()),
         repair_command={"type": ["string", "null"]},
+        sample_period_status=dict(_enum(SamplePeriodStatus), description=(
+            "the digital loop at the problem's T (simulation.sample_period, with its [sensor] and computation "
+            "delay), as tune --json states it: continuous when T = 0 (or no problem file); met or violated on "
+            "the sampled-data scan. `certified` is the verdict of (41)-(43), for continuous time; the command "
+            "exits 1 when this is violated")),
+        sampled=nullable(dataclass_schema(SampledVerdict)),
     )
     schema["if"] = {"properties": {"certified": {"const": False}}}
     schema["then"] = {"required": ["repair_command"]}

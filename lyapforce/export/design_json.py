@@ -190,7 +190,7 @@ def tune_json(run: Any) -> dict:
 
 
 def check_document(res: Any, kind: Any, pb: Any = None, lin: Any = None, *,
-                   repair_command: str | None = None) -> dict:
+                   repair_command: str | None = None, sample_period: Any = None, sampled: Any = None) -> dict:
     """The JSON document of ``lyapforce check --json``.
 
     Keys: those of the :class:`~lyapforce.analysis.conditions.CheckResult` (``certified``,
@@ -201,7 +201,10 @@ def check_document(res: Any, kind: Any, pb: Any = None, lin: Any = None, *,
     coefficients, rtol), ``reason``); ``bounds`` also carries ``kind``, ``proven``, the
     ``branches`` and each extreme's branch (as ``tune --json``); then ``six_dof`` for a 6-DOF
     problem, ``linearized`` and ``linearized_scope`` (null without a stiffness range),
-    ``scope``, ``robustness_rho`` and, when not certified, ``repair_command``.
+    ``scope``, ``robustness_rho``, ``sample_period_status`` and ``sampled`` (the digital loop at
+    the problem's T, as ``tune --json`` has them: ``continuous`` and null when T = 0; ``certified``
+    stays the verdict of (41)-(43), and the command exits 1 when the digital loop is
+    ``violated``) and, when not certified, ``repair_command``.
 
     Parameters
     ----------
@@ -215,13 +218,18 @@ def check_document(res: Any, kind: Any, pb: Any = None, lin: Any = None, *,
         :func:`lyapforce.analysis.linear.linearized_verdict` over the stiffness range.
     repair_command : str, optional
         The command that finds the nearest certified gains (used when not certified).
+    sample_period : SamplePeriodStatus, optional
+        The sample-period rule's status (:func:`lyapforce.gains.workflow.sample_period_verdict`;
+        default ``continuous``).
+    sampled : SampledVerdict, optional
+        Its verdict (None when T = 0).
 
     Returns
     -------
     dict
     """
     from lyapforce.analysis.conditions import robustness_rho
-    from lyapforce.status import theorem_scope
+    from lyapforce.status import SamplePeriodStatus, theorem_scope
 
     doc = to_dict(res)
     doc["bounds"]["kind"] = str(kind)
@@ -235,6 +243,8 @@ def check_document(res: Any, kind: Any, pb: Any = None, lin: Any = None, *,
     doc["scope"] = theorem_scope(kind, certified=res.certified).document()
     doc["robustness_rho"] = robustness_rho(res)
     doc["linearized_scope"] = None if lin is None else LINEAR_SEARCH_ANY_SPD.document()
+    doc["sample_period_status"] = str(SamplePeriodStatus.CONTINUOUS if sample_period is None else sample_period)
+    doc["sampled"] = None if sampled is None else to_dict(sampled)
     if not res.certified:
         doc["repair_command"] = repair_command
     return doc

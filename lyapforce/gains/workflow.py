@@ -52,7 +52,8 @@ if TYPE_CHECKING:  # pragma: no cover - typing only
 __all__ = [
     "GainChoice",
     "choose_gains",
-"ProblemBounds", "Design", "problem_bounds", "design", "error_ball_inside", "GAIN_NAMES"]
+"ProblemBounds", "Design", "problem_bounds", "design", "sample_period_verdict", "error_ball_inside",
+    "GAIN_NAMES"]
 
 #: Names of the gains of the law (16), as in :class:`lyapforce.spec.Gains`.
 GAIN_NAMES = ("kp", "kd", "kf", "ki")
@@ -505,8 +506,7 @@ def _design(problem: Problem, gains: Gains | Mapping[str, float] | None, bounds:
         chk = check(chosen, pb, rho=problem.design.rho, stiffness=stiffness)
         status, verdict = _status_without_design(T, sample_period)
         if constraint is not None:
-            verdict = constraint.verdict(chosen)
-            status = SamplePeriodStatus.MET if verdict.stable else SamplePeriodStatus.VIOLATED
+            status, verdict = _given_verdict(constraint, chosen)
         rho = float(chk.rho) if chk.certified and chk.rho is not None else None
         return Design(problem, bounds, chosen, source, chk, rho, None, status, verdict, None,
                       completed_from=completed)
@@ -584,6 +584,43 @@ def _design_for_envelope(
     finally:
         _WITHOUT_REQUIREMENT.reset(inner)
     return replace(d, envelope_requirement=req)
+
+
+def sample_period_verdict(problem: Problem, plant: PlantBounds, gains: Gains
+                          ) -> tuple[SamplePeriodStatus, SampledVerdict | None]:
+    """The sample-period rule for given gains (step 3 of :func:`design`), on its own.
+
+    What :func:`design` finds for given gains at the problem's T, without the design's other
+    steps (its envelope requirement runs simulations): ``lyapforce check`` states it beside
+    the conditions (41)-(43), which are continuous-time. A scan, not a proof (see
+    :attr:`~lyapforce.status.SamplePeriodStatus.MET`); about 0.1-0.3 s.
+
+    Parameters
+    ----------
+    problem : Problem
+        Gives T (``simulation.sample_period``), the ``[sensor]`` chain, the computation delay
+        and the stiffness range.
+    plant : PlantBounds
+        λ_m, λ_M, kg (the bounds the gains are checked with).
+    gains : Gains
+        The gains.
+
+    Returns
+    -------
+    (SamplePeriodStatus, SampledVerdict or None)
+        ``continuous`` and None when T = 0; else ``met`` or ``violated`` with the scan's verdict.
+    """
+    if not float(problem.simulation.sample_period) > 0:
+        return SamplePeriodStatus.CONTINUOUS, None
+    from lyapforce.analysis.stiffness import SamplePeriodConstraint
+
+    return _given_verdict(SamplePeriodConstraint.from_problem(problem, plant, with_sensor=True), gains)
+
+
+def _given_verdict(constraint: Any, gains: Gains) -> tuple[SamplePeriodStatus, SampledVerdict]:
+    """The status and verdict of given gains under a :class:`SamplePeriodConstraint`."""
+    verdict = constraint.verdict(gains)
+    return (SamplePeriodStatus.MET if verdict.stable else SamplePeriodStatus.VIOLATED), verdict
 
 
 def _tuned_rho(res: TuneResult) -> float | None:
