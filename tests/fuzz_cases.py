@@ -509,6 +509,7 @@ def judge(args: list[str], r: Any, path: Path | None = None) -> str:
     if ours:  # lyapforce's own error: exactly one line, naming a field, option or path
         assert len(ours) == 1, f"{args}: {err}"
         line = ours[0]
+        _json_error_contract(args, r, line)
         hint = _PARSE_HINT.search(line)
         if hint:  # a parse error of the command line (click's), printed as one line too
             assert r.exit_code == 2, f"{args}: exit {r.exit_code}: {line}"
@@ -519,15 +520,34 @@ def judge(args: list[str], r: Any, path: Path | None = None) -> str:
         assert named or r.exit_code in (1, 3), f"{args}: names no field or path: {line}"
         return {2: "input error", 3: "proof incomplete"}.get(r.exit_code, "failure")
     if r.exit_code == 1 and args[0] == "check":  # valid input, gains not certified: the verdict says so
-        if "--json" in args:
-            assert _no_nan(r.stdout)["certified"] is False, f"{args}: {r.stdout[-300:]}"
+        if "--json" in args:  # (41)-(43) fail, or a digital loop at the problem's T is unstable
+            doc = _no_nan(r.stdout)
+            assert doc["certified"] is False or doc["sample_period_status"] == "violated", f"{args}: {r.stdout[-300:]}"
         else:
-            assert "NOT certified (exit code 1)" in r.stdout, f"{args}: {r.stdout[-300:]}"
+            head = r.stdout.splitlines()[0] if r.stdout else ""
+            assert head.startswith("verdict: NOT certified") and "(exit code 1)" in head, f"{args}: {r.stdout[-300:]}"
         return "not certified"
     # Without an `error:` line, only the help page of a bare `lyapforce` (exit 2, click's rule).
     assert r.exit_code == 2, f"{args}: exit {r.exit_code} without a message: {r.output[-300:]}"
     assert r.output.startswith("Usage:") and "Commands:" in r.output, f"{args}: {r.output[-400:]}"
     return "usage error"
+
+
+#: The commands that take ``--json`` (each has a schema of its document).
+_JSON_COMMANDS = ("validate", "derive", "bounds", "check", "tune", "repair", "envelope", "simulate", "campaign")
+
+
+def _json_error_contract(args: list[str], r: Any, line: str) -> None:
+    """With ``--json``, an error leaves one JSON document on stdout: the error's (its message the
+    stderr line's), or the command's own when it was printed before the error (a proof out of
+    budget, a report that failed after the design)."""
+    asked = "--json" in (args[: args.index("--")] if "--" in args else args)
+    if not (asked and args and args[0] in _JSON_COMMANDS):
+        return
+    doc = _no_nan(r.stdout)
+    if isinstance(doc.get("error"), dict):
+        assert doc["error"]["message"].startswith(line.removeprefix("error: ")), f"{args}: {doc['error']} vs {line}"
+        assert doc["exit_code"] == r.exit_code, f"{args}: {doc}"
 
 
 def tally() -> Counter[str]:
