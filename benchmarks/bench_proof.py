@@ -46,6 +46,16 @@ self-comparison. Every row's note gives the machine's load average (1 min) befor
 it ran: the machine may be shared, and the proof's targets are for a quiet machine
 (≤ 10 s wall) and for a load of 4 (inside the default 120 s budget).
 
+Measured 2026-12-24 (session 13, ``python benchmarks/run.py``, nothing else running, load
+1.1 before the row): the default box 4.71 s wall, 8.0 s CPU (5072 boxes, λ_M 2.61 %, Φ 5.00 %,
+λ_m 3.86 %), and 6.85 s at load 4: both targets met. Interleaved by-hand runs of the same
+row the same hour gave 4.1-7.4 s (the host's speed varies; CPU 6.6-7.6 s). The session's
+changes: φ's ascent (a guide) batched per batch of boxes (one stacked ``eigh`` a step instead
+of one call a box: 10532 calls -> 1581 on ``left_up``), 64 open boxes split together instead
+of 32 (enclosures 476 -> 384 µs a box in one process, interleaved) and an in-place ``_mm``;
+the same boxes and bounds on every branch. The ``bounds --robot ur5 --proof`` command adds
+its imports and output, about 1 s.
+
 Measured (2 cores shared with other jobs, load average 2.5-4; wall and CPU of the proof,
 every branch): with the interval inverse of J, the ×0.1 box took 2390 boxes (CPU 17 s), the
 ×0.25 box ran out at 60 s (9918 boxes, Φ gap 85 %) and the default box ended at 60 s with
