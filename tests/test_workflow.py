@@ -27,7 +27,8 @@ ROOT = Path(__file__).resolve().parents[1]
 #: The 6-DOF example is left out: campaign and report do not run 6-joint arms yet (they refuse
 #: it, tests/test_sixdof_problem.py); tune, check and simulate on it are tested there and in
 #: tests/test_sim_arm6.py.
-EXAMPLES = sorted(p for p in (ROOT / "examples").glob("*.toml") if p.stem != "ur5_6dof")
+#: ``ur5_6dof_region`` is ``ur5_6dof`` over a wider pose box (its region: tests/test_region6.py).
+EXAMPLES = sorted(p for p in (ROOT / "examples").glob("*.toml") if p.stem not in ("ur5_6dof", "ur5_6dof_region"))
 POINT = ROOT / "examples" / "point_mass.toml"
 
 runner = CliRunner()
