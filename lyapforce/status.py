@@ -241,16 +241,16 @@ class SamplePeriodStatus(Described):
     )
     MET_KF_CAPPED = (
         "met, k_F capped",
-        "The sampled-data loop at T is stable after the k_F ceiling was lowered and the gains "
-        "designed again.",
-        "A faster controller (smaller simulation.sample_period) allows a larger k_F.",
+        "The sampled-data loop at T is stable after gain ceilings were lowered (k_F, or k_D and "
+        "k_I) and the gains designed again.",
+        "A faster controller (smaller simulation.sample_period) allows larger gains.",
     )
     VIOLATED = (
         "violated",
         "The sampled-data loop at T is unstable for these gains: the continuous-time "
         "certificate does not carry over to the digital controller.",
-        "Lower simulation.sample_period, lower k_F or raise k_D; `lyapforce tune` designs with "
-        "T as a constraint.",
+        "Lower simulation.sample_period, or let `lyapforce tune` design with T as a constraint "
+        "(it lowers k_F, or k_D and k_I when a light inertia at a slow T needs less damping).",
     )
 
     @property

@@ -87,7 +87,11 @@ def test_the_sampled_data_verdict_is_one_sentence_in_both_styles():
     capped = SimpleNamespace(kf_max_used=3.25, rounds=4)
     plain = fmtmod.sampled_verdict_text(v, capped, plain=True)
     assert plain == ("T = 0.002 s with a one-sample command delay (zero-order hold): sampled-data loop UNSTABLE, "
-                     "spectral radius 1.01235 over 9 (B, k) vertices; k_F capped at 3.25 to meet it (4 designs)")
+                     "spectral radius 1.01235 over 9 (B, k) vertices; gain limits lowered to meet it: k_F <= 3.25 "
+                     "(4 designs)")
+    both = SimpleNamespace(kf_max_used=5.0, rounds=3, lowered=(("kd", 197.947), ("ki", 2.5)))
+    assert fmtmod.sampled_verdict_text(v, both, plain=True).endswith(
+        "gain limits lowered to meet it: k_D <= 197.9 N·s/m, k_I <= 2.5 1/s (3 designs)")
     stable = SimpleNamespace(**{**vars(v), "stable": True, "delay": False, "sample_period": 1.5e-7})
     text = fmtmod.sampled_verdict_text(stable)
     assert "sampled-data loop stable" in text and "1.5 × 10⁻⁷ s" in text and "capped" not in text

@@ -214,6 +214,11 @@ def k_max_sampled(
 
 
 # --------------------------------------------------------------------------- tune's constraint
+#: Values of the geometric scan of :meth:`SamplePeriodConstraint.largest_gain` (ratio about 1.3
+#: from limits.kd.max = 500 down to 10 N·s/m).
+GAIN_SCAN = 16
+
+
 @dataclass(frozen=True)
 class SamplePeriodConstraint:
     """A sample-period requirement that ``tune`` applies to its candidate gains.
@@ -411,6 +416,67 @@ class SamplePeriodConstraint:
         while hi - lo > rtol * max(gains.kf, 1.0):
             mid = 0.5 * (lo + hi)
             if self.satisfied(with_kf(mid)):
+                lo = mid
+            else:
+                hi = mid
+        return lo
+
+    def largest_gain(self, gains: Gains, name: str, lowest: float, *, rtol: float = 1e-3) -> float | None:
+        """Largest value of gain ``name`` in ``[lowest, its value]`` (others fixed) meeting the
+        constraint, or None.
+
+        For ``"kd"`` and ``"ki"``, when k_F cannot help (:meth:`largest_kf`). Raising k_D raises
+        T_max while the contact mode sets it, but the damping of a light inertia has a sampled
+        limit of its own: on the mode ``β s² + k_D s`` a zero-order hold at T loses stability
+        once ``k_D T / β`` passes about 2, so with a small λ_m or a slow controller it is k_D
+        that must come down, and the force integral's k_I with it (the new-user trial: T =
+        20 ms, λ_m = 3.8 kg, k_P = 5000 N/m: k_D = 500 N·s/m unstable at every k_I, k_D in
+        100-200 stable for k_I <= 3 1/s). Too little damping fails too, so the passing values
+        form a band: a geometric scan down from the gain's value to ``lowest`` (:data:`GAIN_SCAN`
+        values) finds the largest passing value of the scan, then a bisection between it and
+        the failing value above it. The value returned passes; a band narrower than the scan's
+        ratio can be missed (then None).
+
+        Parameters
+        ----------
+        gains : Gains
+            Candidate gains.
+        name : str
+            ``"kp"``, ``"kd"``, ``"kf"`` or ``"ki"``.
+        lowest : float
+            The smallest value allowed (the gain's lower limit), > 0.
+        rtol : float
+            Resolution relative to the gain's value.
+
+        Returns
+        -------
+        float or None
+            The gain's value when the gains already satisfy the constraint; None when no value
+            of the scan passes.
+        """
+        import dataclasses
+
+        top = float(getattr(gains, name))
+        if self.satisfied(gains):
+            return top
+        lowest = float(lowest)
+        if not (0.0 < lowest < top):
+            return None
+
+        def ok(v: float) -> bool:
+            return self.satisfied(dataclasses.replace(gains, **{name: v}))
+
+        scan = np.geomspace(top, lowest, GAIN_SCAN)
+        hi = lo = None
+        for above, v in zip(scan[:-1], scan[1:], strict=True):
+            if ok(float(v)):
+                hi, lo = float(above), float(v)
+                break
+        if lo is None or hi is None:
+            return None
+        while hi - lo > rtol * top:
+            mid = 0.5 * (lo + hi)
+            if ok(mid):
                 lo = mid
             else:
                 hi = mid

@@ -2,7 +2,7 @@
 
 :func:`tune_sampled` runs :func:`lyapforce.gains.synthesis.tune` and re-checks the result with
 :class:`lyapforce.analysis.stiffness.SamplePeriodConstraint`, narrowing k_F when the loop at T
-is unstable, for at most :data:`SAMPLED_TUNE_MAX_ROUNDS` rounds.
+is unstable, or k_D when k_F cannot help, for at most :data:`SAMPLED_TUNE_MAX_ROUNDS` rounds.
 """
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ __all__ = [
 ]
 
 
-#: How many times :func:`tune_sampled` lowers ``limits.kf.max`` and re-solves.
-SAMPLED_TUNE_MAX_ROUNDS = 4
+#: How many times :func:`tune_sampled` solves (lowering ``limits.kf.max``, then ``limits.kd.max``).
+SAMPLED_TUNE_MAX_ROUNDS = 6
 
 
 @dataclass(frozen=True)
@@ -40,12 +40,16 @@ class SampledTuneResult:
         Number of ``tune`` solves (1 when the first design already met the constraint).
     kf_max_used : float
         The upper limit on k_F of the final solve (the user's ``limits.kf.max`` or lower).
+    lowered : tuple of (str, float)
+        Every gain ceiling the final solve lowered below the user's, as ``(gain, ceiling)``
+        with gain ``"kf"``, ``"kd"`` or ``"ki"`` (empty when the first design met T).
     """
 
     tune: Any
     verdict: SampledVerdict
     rounds: int
     kf_max_used: float
+    lowered: tuple[tuple[str, float], ...] = ()
 
 
 def tune_sampled(
@@ -63,7 +67,10 @@ def tune_sampled(
     the gains, so it cannot enter tune's SDPs. It is applied as an accept/reject test: when
     the tuned gains fail it, ``limits.kf.max`` is lowered to the largest k_F that passes with
     the other gains fixed (:meth:`SamplePeriodConstraint.largest_kf`; k_F is the gain that
-    sets T_max) and tune is solved again, at most :data:`SAMPLED_TUNE_MAX_ROUNDS` times.
+    sets T_max) and tune is solved again, at most :data:`SAMPLED_TUNE_MAX_ROUNDS` times. When
+    k_F cannot help (it is at ``limits.kf.min``, or even k_F = 0 fails), ``limits.kd.max`` is
+    lowered to the largest k_D that passes (:meth:`SamplePeriodConstraint.largest_kd`: a slow
+    controller or a light inertia limits the damping itself) and tune is solved again.
 
     Parameters
     ----------
@@ -93,19 +100,52 @@ def tune_sampled(
 
     from lyapforce.errors import InfeasibleError
     from lyapforce.gains.synthesis import tune
-    from lyapforce.spec import Range
+    from lyapforce.spec import Gains, Range
 
     lim = limits
+    kd_cap: float | None = None  # the k_D ceiling the digital loop asked for, if any
     for rounds in range(1, SAMPLED_TUNE_MAX_ROUNDS + 1):
-        res = tune(bounds, lim, stiffness=stiffness, design=design, solver=solver)
+        try:
+            res = tune(bounds, lim, stiffness=stiffness, design=design, solver=solver)
+        except InfeasibleError:
+            if kd_cap is None:
+                raise
+            # (41)-(43) need more damping (or a faster integral) than the digital loop at T allows
+            raise InfeasibleError(
+                f"no certified gains within the limits keep the sampled-data loop stable at "
+                f"T = {constraint.sample_period:g} s: the loop at T needs k_D <= {lim.kd.hi:.4g} N·s/m "
+                f"and k_I <= {lim.ki.hi:.4g} 1/s (the damping of the lightest inertia, k_D T / λ_m, "
+                "is too large for the sample period), and within those no gains meet (41)-(43).",
+                blocking=("simulation.sample_period", "limits.kd.max"),
+                suggestion="Lower simulation.sample_period (a faster controller).",
+            ) from None
         verdict = constraint.verdict(res.gains)
         if verdict.stable:
-            return SampledTuneResult(res, verdict, rounds, lim.kf.hi)
-        kf = constraint.largest_kf(res.gains)
-        if kf is None or kf < lim.kf.lo or rounds == SAMPLED_TUNE_MAX_ROUNDS:
+            lowered = tuple((g, getattr(lim, g).hi) for g in ("kf", "kd", "ki")
+                            if getattr(lim, g).hi < getattr(limits, g).hi)
+            return SampledTuneResult(res, verdict, rounds, lim.kf.hi, lowered)
+        if rounds == SAMPLED_TUNE_MAX_ROUNDS:
             break
-        # Lower the k_F ceiling just below the largest passing value and design again.
-        lim = replace(lim, kf=Range(lim.kf.lo, max(lim.kf.lo, 0.99 * kf), "limits.kf"))
+        kf = constraint.largest_kf(res.gains)
+        if kf is not None and kf >= lim.kf.lo and kf < res.gains.kf:
+            # Lower the k_F ceiling just below the largest passing value and design again.
+            lim = replace(lim, kf=Range(lim.kf.lo, max(lim.kf.lo, 0.99 * kf), "limits.kf"))
+            continue
+        # k_F cannot help (already at its floor, or even k_F = 0 fails): a slow controller or a
+        # light inertia limits the damping itself, and the integral with it
+        # (SamplePeriodConstraint.largest_gain). k_D first, judged with the mildest k_F and k_I
+        # the limits allow; then k_I, when the design at the lower k_D still fails.
+        mild = Gains(res.gains.kp, res.gains.kd, lim.kf.lo, lim.ki.lo)
+        kd = None if kd_cap is not None else constraint.largest_gain(mild, "kd", lim.kd.lo)
+        if kd is not None and kd < res.gains.kd:
+            kd_cap = max(lim.kd.lo, 0.99 * kd)
+            lim = replace(lim, kd=Range(lim.kd.lo, kd_cap, "limits.kd"))
+            continue
+        ki = constraint.largest_gain(Gains(res.gains.kp, res.gains.kd, lim.kf.lo, res.gains.ki), "ki", lim.ki.lo)
+        if ki is None or ki >= res.gains.ki:
+            break
+        lim = replace(lim, ki=Range(lim.ki.lo, max(lim.ki.lo, 0.99 * ki), "limits.ki"))
+        kd_cap = lim.kd.hi if kd_cap is None else kd_cap
     T = constraint.sample_period
     loss = verdict.first_loss
     k_lo, k_hi = constraint.stiffness
@@ -134,6 +174,7 @@ def sampled_hint(limits: Any) -> str:
     tries = ["lower simulation.sample_period (a faster controller)"]
     if limits.kf.lo > 0:
         tries.append("lower limits.kf.min")
-    tries.append("raise limits.kd.max")
+    tries.append("widen limits.kd (at a slow T a light inertia limits k_D from above, as too "
+                 "little damping limits it from below)")
     text = ", ".join(tries[:-1]) + ", or " + tries[-1]
     return text[0].upper() + text[1:] + "."

@@ -76,9 +76,9 @@ def sampled_verdict_text(verdict: object, capped: object = None, *, plain: bool 
         ``sensor``, ``stable``, ``spectral_radius``, ``samples``); a filter or delay of the
         sensor is said.
     capped : SampledTuneResult, optional
-        Given when the k_F ceiling was lowered to meet the sample period
-        (:attr:`lyapforce.status.SamplePeriodStatus.MET_KF_CAPPED`): its ``kf_max_used`` and
-        ``rounds`` are said.
+        Given when gain ceilings were lowered to meet the sample period
+        (:attr:`lyapforce.status.SamplePeriodStatus.MET_KF_CAPPED`): its ``lowered`` ceilings
+        (else ``kf_max_used``) and ``rounds`` are said.
     plain : bool
         The command line's number style (see :func:`fmt`).
 
@@ -116,7 +116,10 @@ def sampled_verdict_text(verdict: object, capped: object = None, *, plain: bool 
         )
     if capped is not None:
         c: Any = capped
-        text += f"; k_F capped at {fmt(c.kf_max_used, 4, plain=plain)} to meet it ({c.rounds} designs)"
+        units = {"kf": ("k_F", ""), "kd": ("k_D", " N·s/m"), "ki": ("k_I", " 1/s")}
+        lowered = getattr(c, "lowered", ()) or (("kf", c.kf_max_used),)
+        caps = ", ".join(f"{units[g][0]} <= {fmt(v, 4, plain=plain)}{units[g][1]}" for g, v in lowered)
+        text += f"; gain limits lowered to meet it: {caps} ({c.rounds} designs)"
     return text
 
 
