@@ -133,7 +133,10 @@ def test_an_unstable_digital_loop_is_not_certified_and_exits_1() -> None:
     code, out = _run(SENSOR, UNSTABLE, "--json")
     doc = json.loads(out)
     assert code == 1
-    assert doc["certified"] is True and doc["sample_period_status"] == "violated"
+    # `certified` means what it means in the exported parameter set: for the controller that runs
+    # the gains; (41)-(43) alone is `theorem_certified` (new-user trial: `certified: true`, exit 1)
+    assert doc["theorem_certified"] is True and doc["certified"] is False
+    assert doc["sample_period_status"] == "violated"
     assert doc["sampled"]["stable"] is False
     assert doc["sampled"]["first_loss"] == pytest.approx(list(v.first_loss), rel=1e-12)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -100,10 +101,18 @@ def test_simulate_writes_a_figure(point_file, tmp_path, suffix):
     assert "predicted x∞ (12)" in r.stdout and "x_inf" not in r.stdout  # the report's symbol
 
 
-def test_text_output_reports_divergence(point_file):
-    r = runner.invoke(app, ["simulate", str(point_file), "--kd", "1", "--kf", "0", "--ki", "100", "--kp", "5000"])
-    assert r.exit_code == 0, r.output
+def test_text_output_reports_divergence_and_exits_1(point_file):
+    """A diverged run prints its summary, then exits 1 (new-user trial: it exited 0); with --json
+    too, after one JSON document; a run that does not diverge exits 0 (the other side)."""
+    args = ["simulate", str(point_file), "--kd", "1", "--kf", "0", "--ki", "100", "--kp", "5000"]
+    r = runner.invoke(app, args)
+    assert r.exit_code == 1, r.output
     assert "diverged" in r.stdout and "yes, at t =" in r.stdout
+    r = runner.invoke(app, [*args, "--json"])
+    assert r.exit_code == 1 and json.loads(r.stdout)["metrics"]["diverged"] is True
+    ok = runner.invoke(app, ["simulate", str(point_file), "--duration", "0.3", "--quiet"])
+    assert ok.exit_code == 0, ok.output
+    assert re.search(r"^diverged\s+no$", ok.stdout, flags=re.M)
 
 
 @pytest.mark.parametrize(

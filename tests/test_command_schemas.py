@@ -111,7 +111,10 @@ def test_the_cases_print_what_they_are_for(printed: dict[str, dict]) -> None:
     assert printed["check"]["certified"] is True and "repair_command" not in printed["check"]
     assert printed["check-not-certified"]["certified"] is False
     assert printed["check-not-certified"]["repair_command"].startswith("lyapforce repair")
-    assert printed["check-digital-violated"]["certified"] is True
+    # one meaning of `certified` (as the exported parameter set): (41)-(43) hold, the loop at T does not
+    assert printed["check-digital-violated"]["theorem_certified"] is True
+    assert printed["check-digital-violated"]["certified"] is False
+    assert printed["check"]["theorem_certified"] is True
     assert printed["check-digital-violated"]["sample_period_status"] == "violated"
     assert printed["check-digital-violated"]["sampled"]["stable"] is False
     assert printed["bounds-proof"]["complete"] is True and "error" not in printed["bounds-proof"]

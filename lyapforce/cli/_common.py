@@ -882,10 +882,16 @@ def design_gains_text(run: Any, certified: bool | None = None) -> str:
         symbol = {key: sym for key, sym, _ in GAIN_TEXT}
         names = ", ".join(symbol.get(k, k) for k, _ in done)
         source = f"given, with {names} from the {done[0][1]} design"
+    status = getattr(run, "sample_period", None)
+    digital_bad = ok and status is not None and not status.ok
     if getattr(run, "stored", False):  # read back from the disk cache (lyapforce.gains.stored)
         verdict = "certified; read back from an earlier run, certificate re-checked" if ok else "NOT certified"
-        return f"{gains_text(run.gains)} ({source}, {verdict})"
-    return f"{gains_text(run.gains)} ({source}, {'certified' if ok else 'NOT certified'})"
+    else:
+        verdict = "certified" if ok else "NOT certified"
+    if digital_bad:  # (41)-(43) hold, but the controller that runs them is digital and unstable at T
+        verdict = ("certified by (41)-(43) for continuous time, NOT certified for this digital loop: "
+                   "unstable at T")
+    return f"{gains_text(run.gains)} ({source}, {verdict})"
 
 
 def solver_lines(stats: Any, inaccurate: bool, what: str) -> list[str]:

@@ -302,6 +302,7 @@ def simulate_command(
         plot_simulation(res, plot)
     if json_out:
         emit_json(simulation_document(choice, res))
+        _exit_if_diverged(res.summary.metrics is not None and res.summary.metrics.diverged)
         return
     loop_text = None
     T_run = T if sample_period is None else sample_period
@@ -312,6 +313,18 @@ def simulate_command(
     print_summary(res.summary, choice, loop_text)
     if plot is not None and not quiet:
         typer.echo(f"figure written to {plot}")
+    _exit_if_diverged(res.summary.metrics is not None and res.summary.metrics.diverged)
+
+
+#: Exit code of ``simulate`` when the run diverged (the output is printed first).
+EXIT_DIVERGED = 1
+
+
+def _exit_if_diverged(diverged: bool) -> None:
+    """Exit 1 after the output when the run diverged: the run did not meet what it was run for
+    (the exit codes' "not met"); a script reading only the code learns it."""
+    if diverged:
+        raise typer.Exit(EXIT_DIVERGED)
 
 
 def _law_line(prob: Any, controller: Any) -> str:
@@ -437,6 +450,7 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: 
         loop_text += _law_line(prob, controller)
     if json_out:
         emit_json(simulation_document(choice, res))
+        _exit_if_diverged(res.summary.diverged)
         return
     s = res.summary
     typer.echo("\n".join([
@@ -472,6 +486,7 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: 
         typer.echo(f"note: {choice.note}")
     if run.plot is not None and not quiet:
         typer.echo(f"figure written to {run.plot}")
+    _exit_if_diverged(s.diverged)
 
 
 def register(app: typer.Typer) -> None:

@@ -62,6 +62,17 @@ def _bounds_block(*, full: bool = True) -> dict[str, Any]:
                            **extra)
 
 
+#: ``certified`` in every command's document: the meaning the exported parameter set gives it.
+_CERTIFIED = {"type": "boolean", "description": (
+    "the gains are certified for the controller that runs them: conditions (41)-(43) hold (see "
+    "theorem_certified) and, for a digital controller (simulation.sample_period > 0), its loop at T is "
+    "stable on the sampled-data scan (sample_period_status is not violated)")}
+#: ``theorem_certified``: (41)-(43) alone, for continuous time.
+_THEOREM_CERTIFIED = {"type": "boolean", "description": (
+    "conditions (41)-(43) of the continuous-time theorem hold for these gains and bounds (the verdict "
+    "of the certificate alone, whatever the digital loop does)")}
+
+
 def _design() -> dict[str, Any]:
     """The provenance keys every design's document shares (:func:`~lyapforce.export.design_json.design_json`)."""
     from lyapforce.analysis.sampled import SampledVerdict
@@ -71,7 +82,8 @@ def _design() -> dict[str, Any]:
     return with_properties(obj({
         "problem": {"type": "string"}, "bounds": _bounds_block(), "gains": dataclass_schema(Gains),
         "gain_source": _enum(GainSource), "gains_read_back": {"type": "boolean"}, "rho": NUMBER,
-        "certified": {"type": "boolean"}, "scope": scope_schema(), "sample_period_status": _enum(SamplePeriodStatus),
+        "certified": _CERTIFIED, "theorem_certified": _THEOREM_CERTIFIED, "scope": scope_schema(),
+        "sample_period_status": _enum(SamplePeriodStatus),
         "sampled": nullable(dataclass_schema(SampledVerdict)),
     }), optional=("six_dof",), six_dof=six_dof_schema())
 
@@ -157,11 +169,12 @@ def _check() -> dict[str, Any]:
         sample_period_status=dict(_enum(SamplePeriodStatus), description=(
             "the digital loop at the problem's T (simulation.sample_period, with its [sensor] and computation "
             "delay), as tune --json states it: continuous when T = 0 (or no problem file); met or violated on "
-            "the sampled-data scan. `certified` is the verdict of (41)-(43), for continuous time; the command "
-            "exits 1 when this is violated")),
+            "the sampled-data scan. `theorem_certified` is the verdict of (41)-(43), for continuous time; "
+            "`certified` is false and the command exits 1 when this is violated")),
         sampled=nullable(dataclass_schema(SampledVerdict)),
+        certified=_CERTIFIED, theorem_certified=_THEOREM_CERTIFIED,
     )
-    schema["if"] = {"properties": {"certified": {"const": False}}}
+    schema["if"] = {"properties": {"theorem_certified": {"const": False}}}
     schema["then"] = {"required": ["repair_command"]}
     return schema
 
@@ -241,7 +254,7 @@ def _envelope() -> dict[str, Any]:
         "notes": _STRINGS,
         "requirement": nullable(obj({k: requirement[k] for k in ("met", "max_force", "approach_speed", "tries")}
                                     | {"changed_limits": _STRINGS})),
-        "gain_source": _enum(GainSource), "certified": {"type": "boolean"},
+        "gain_source": _enum(GainSource), "certified": _CERTIFIED, "theorem_certified": _THEOREM_CERTIFIED,
     }), optional=("six_dof",), six_dof=six_dof_schema())
 
 

@@ -48,7 +48,8 @@ def design_json(run: Any) -> dict[str, Any]:
         "gain_source": str(run.source),
         "gains_read_back": bool(run.stored),
         "rho": run.rho,
-        "certified": run.certified,
+        "certified": run.certified_at_T,
+        "theorem_certified": run.certified,
         "scope": theorem_scope(run.bounds.kind, certified=run.certified).document(),
         "sample_period_status": str(run.sample_period),
         "sampled": None if run.sampled is None else to_dict(run.sampled),
@@ -202,9 +203,10 @@ def check_document(res: Any, kind: Any, pb: Any = None, lin: Any = None, *,
     ``branches`` and each extreme's branch (as ``tune --json``); then ``six_dof`` for a 6-DOF
     problem, ``linearized`` and ``linearized_scope`` (null without a stiffness range),
     ``scope``, ``robustness_rho``, ``sample_period_status`` and ``sampled`` (the digital loop at
-    the problem's T, as ``tune --json`` has them: ``continuous`` and null when T = 0; ``certified``
-    stays the verdict of (41)-(43), and the command exits 1 when the digital loop is
-    ``violated``) and, when not certified, ``repair_command``.
+    the problem's T, as ``tune --json`` has them: ``continuous`` and null when T = 0),
+    ``theorem_certified`` (the verdict of (41)-(43)) and ``certified`` (that verdict, and the
+    digital loop not ``violated``: the command's exit code, and the meaning ``certified`` has in
+    every document) and, when (41)-(43) fail, ``repair_command``.
 
     Parameters
     ----------
@@ -243,8 +245,13 @@ def check_document(res: Any, kind: Any, pb: Any = None, lin: Any = None, *,
     doc["scope"] = theorem_scope(kind, certified=res.certified).document()
     doc["robustness_rho"] = robustness_rho(res)
     doc["linearized_scope"] = None if lin is None else LINEAR_SEARCH_ANY_SPD.document()
-    doc["sample_period_status"] = str(SamplePeriodStatus.CONTINUOUS if sample_period is None else sample_period)
+    status = SamplePeriodStatus.CONTINUOUS if sample_period is None else sample_period
+    doc["sample_period_status"] = str(status)
     doc["sampled"] = None if sampled is None else to_dict(sampled)
+    # one meaning of `certified` in every document (and the exported parameter set): (41)-(43)
+    # and, for a digital controller, its loop at T; (41)-(43) alone is `theorem_certified`
+    doc["theorem_certified"] = bool(res.certified)
+    doc["certified"] = bool(res.certified) and status.ok
     if not res.certified:
         doc["repair_command"] = repair_command
     return doc
@@ -306,7 +313,8 @@ def envelope_document(env: Any, choice: Any) -> dict:
     """
     out = env.to_dict()
     out["gain_source"] = choice.source
-    out["certified"] = choice.certified
+    out["certified"] = choice.certified_at_T
+    out["theorem_certified"] = choice.certified
     out.update(_six_dof_json(choice.bounds, choice.gains.kp, choice.gains.kd))
     return out
 

@@ -161,6 +161,17 @@ class Design:
         return bool(self.check.certified)
 
     @property
+    def certified_at_T(self) -> bool:
+        """:attr:`certified`, and for a digital controller its loop at T stable on the scan.
+
+        The meaning of ``certified`` in the commands' JSON documents, as in the exported
+        parameter set (where (41)-(43) alone is ``theorem_certified``): gains certified by the
+        continuous-time theorem whose digital loop at T is unstable are not certified for the
+        controller that runs them.
+        """
+        return bool(self.check.certified) and self.sample_period.ok
+
+    @property
     def verdict(self) -> Verdict:
         """:attr:`certified` as a :class:`~lyapforce.status.Verdict`."""
         return Verdict.CERTIFIED if self.certified else Verdict.NOT_CERTIFIED
@@ -180,7 +191,13 @@ class Design:
             parts.append(f"sampled-data loop unstable at T = {self.problem.simulation.sample_period:g} s")
         req = self.envelope_requirement
         if req is not None and not req.met:
-            parts.append("the approach does not meet design.max_force / design.approach_speed")
+            from lyapforce.gains.requirement import requirement_speed_source
+
+            asked = [f for f, v in (("design.max_force", self.problem.design.max_force),) if v is not None]
+            source = requirement_speed_source(self.problem)
+            if source is not None:
+                asked.append(source)
+            parts.append(f"the approach does not meet {' / '.join(asked) or 'the approach requirement'}")
         return "; ".join(parts)
 
 
