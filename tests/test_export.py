@@ -717,3 +717,39 @@ def test_a_ramp_faster_than_the_gains_approach_is_not_promised_by_tune_nor_expor
     ok = runner.invoke(app, ["export", str(ROOT / "examples" / "default.toml"), "--format", "c",
                              "--out", str(tmp_path / "c")])
     assert ok.exit_code == 0, ok.output
+
+
+def test_franka_parameters_from_another_arm_say_they_cover_no_panda(base):
+    """New-user trial: `export --format franka` on the UR5 problem said nothing of the arm. A
+    problem whose robot is not the Panda gets the line; one whose robot is the Panda does not."""
+    from lyapforce.export.vendors import franka_impedance
+
+    ctrl = controller_export(base)
+    assert ctrl.problem["robot"]["name"] == "ur5"
+    text = franka_impedance(ctrl)
+    assert "those of the 'ur5' arm, not of a Franka Panda: on a Panda they cover nothing" in " ".join(
+        ln.lstrip("# ") for ln in text.splitlines())
+    panda = replace(ctrl, problem={**ctrl.problem, "robot": {**ctrl.problem["robot"], "name": "panda"}})
+    assert "not of a Franka Panda" not in franka_impedance(panda).replace("\n# ", " ")
+
+
+def test_the_exported_scope_states_the_guaranteed_region_or_that_it_is_empty(base):
+    """New-user trial: the header said CERTIFIED and nothing of the starts, where tune says the
+    6-DOF examples' region is empty. Both sides: the base design's region (its numbers, from
+    gains.region independently of the export), and the same design with a 1 mm error ball,
+    whose level set c* (∝ e_max²) falls below V of the integral's start: EMPTY."""
+    from lyapforce.gains.region import guaranteed_region
+
+    reg, e_max = guaranteed_region(base)
+    assert not reg.empty
+    (line,) = [ln for ln in controller_export(base).scope if ln.startswith("guaranteed region")]
+    assert f"e_max = {e_max:.6g} m" in line and f"|e(0)| <= {reg.guaranteed_error:.6g} m at rest" in line
+    assert f"|xdot(0)| <= {reg.guaranteed_speed:.6g} m/s" in line
+    ws = base.problem.workspace
+    small = replace(base, problem=replace(base.problem, workspace=replace(ws, e_max=0.001)))
+    reg_s, _ = guaranteed_region(small)
+    assert reg_s.empty and reg_s.rest_value >= reg_s.level
+    (line,) = [ln for ln in controller_export(small).scope if ln.startswith("guaranteed region")]
+    assert "EMPTY" in line and f"V = {reg_s.rest_value:.6g} J" in line and "no start is guaranteed" in line
+    header = c_header(controller_export(small))
+    assert "EMPTY: the integral state alone" in " ".join(ln.lstrip(" *") for ln in header.splitlines())

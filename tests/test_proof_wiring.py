@@ -132,8 +132,10 @@ def test_urdf_without_workspace_is_refused() -> None:
     urdf = example_robot_data_dir() / "ur_description" / "urdf" / "ur10_robot.urdf"
     code, out, err = _run("--urdf", str(urdf), "--frame", "tool0",
                           "--lock", "wrist_1_joint,wrist_2_joint,wrist_3_joint", "--json")
-    assert code == 2 and out == ""
-    assert "--urdf needs --workspace" in err and "Traceback" not in err
+    assert code == 2 and "--urdf needs --workspace" in err and "Traceback" not in err
+    doc = json.loads(out)  # with --json, the error document on stdout too (its field: the flag to give)
+    assert doc["exit_code"] == 2 and doc["error"]["field"] == "--workspace"
+    assert doc["error"]["message"].startswith("--urdf needs --workspace")
 
 
 def test_point_model_proof_reproduces_its_closed_forms_from_outside() -> None:

@@ -291,11 +291,12 @@ def _robot_spec(arm: RobotFlags, box: BoxFlags, prob: Problem | None, default: P
         fail(f"--robot: unknown robot {robot!r}; choose one of {', '.join(ROBOTS)} (or --urdf PATH).")
     if urdf is not None:
         if not frame:
-            fail("--urdf needs --frame F (the operational frame).")
+            fail("--urdf needs --frame F (the operational frame).", field="--frame")
         if box.workspace is None and (prob is None or prob.workspace is None):
             fail(
                 "--urdf needs --workspace XMIN:XMAX,YMIN:YMAX,ZMIN:ZMAX (m, in the arm's base frame): "
-                "the default problem's box belongs to the UR5 and says nothing about another arm."
+                "the default problem's box belongs to the UR5 and says nothing about another arm.",
+                field="--workspace",
             )
         return RobotSpec(
             name="urdf",

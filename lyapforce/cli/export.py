@@ -134,8 +134,9 @@ def export_command(
         run = design(prob, given or None, show_progress=False if quiet else None)
     ctrl = controller_export(run, forced=force, digital=exp.digital, delay_in_interface=delay_in_interface)
     if not ctrl.certified and not force:
-        why = ("`lyapforce envelope` with the same gains shows the digital loop's largest stable sample "
-               "period" if ctrl.theorem_certified else "Run `lyapforce check` with the same gains for why")
+        why = ("`lyapforce check` with the same gains shows the digital loop's scan at T (where it loses "
+               "stability), and `lyapforce tune` designs gains with T as a constraint"
+               if ctrl.theorem_certified else "Run `lyapforce check` with the same gains for why")
         fail(f"not exported: the gains are not certified ({ctrl.verdict}). {why}; "
              "`lyapforce tune` gives certified gains, or give --force to export them marked as not "
              "certified in every file.", code=EXIT_NOT_CERTIFIED)

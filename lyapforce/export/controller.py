@@ -346,6 +346,9 @@ def _scope_lines(design: Any, T: float) -> tuple[str, ...]:
         lines.append(f"environment stiffness k in [{env.stiffness_min:.6g}, {env.stiffness_max:.6g}] N/m "
                      f"(plane normal n = {list(env.normal)}, through {list(env.point)})")
     lines.append(f"sample period T = {T:.6g} s: {_sampled_scope(design)}")
+    region = _region_line(design)
+    if region:
+        lines.append(region)
     lines.append(
         "not covered: contact losses and the impact (the theorem assumes permanent contact), "
         "noise, actuator limits and torque-rate saturation, a different T, filter or delay, "
@@ -353,6 +356,31 @@ def _scope_lines(design: Any, T: float) -> tuple[str, ...]:
         "with these numbers is not certified)."
     )
     return tuple(lines)
+
+
+def _region_line(design: Any) -> str:
+    """The starts the theorem guarantees to converge (from V (29)), or that none is, or ``""``.
+
+    The controller's reset starts the force integral at zero, which is the region's own
+    assumption (:func:`lyapforce.gains.region.guaranteed_region`); the new-user trial found the
+    header silent where ``tune`` says the region is empty.
+    """
+    from lyapforce.gains.region import guaranteed_region
+
+    out = guaranteed_region(design) if design.certified else None
+    if out is None:
+        return ""
+    r, e_max = out
+    head = f"guaranteed region (from V (29), |e| <= e_max = {e_max:.6g} m, the force integral starting at zero as the reset sets it): "
+    if r.empty:
+        return head + (
+            f"EMPTY: the integral state alone gives V = {r.rest_value:.6g} J at zero error and zero velocity, at or "
+            f"above the largest level set of V inside the error ball (c* = {r.level:.6g} J), so no start is "
+            "guaranteed to converge; the verdict above is about the equilibrium, not about a start (a larger "
+            "workspace.e_max, with bounds over a box that contains the ball, may give a region)")
+    return head + (
+        f"|e(0)| <= {r.guaranteed_error:.6g} m at rest (in the plane <= {r.guaranteed_error_tangential:.6g} m), "
+        f"|xdot(0)| <= {r.guaranteed_speed:.6g} m/s at zero error")
 
 
 def _sampled_scope(design: Any) -> str:
@@ -607,8 +635,10 @@ def runtime_lines(ctrl: ControllerExport, *, c: bool) -> list[str]:
             f"{ctrl.approach_speed!r} m/s" if ctrl.approach_speed > 0 else
             "x_d = x at the first sample when there is a ramp. THIS controller has none (approach speed 0): "
             "x_d = x_target from the first sample, so the first u steps by k_P (x_target - x), as in the loop "
-            "analysed; start at x_target, or export with controller.approach_speed_limit set (the ramp is part "
-            "of the certified loop)")
+            "analysed; start at x_target, or export with controller.approach_speed_limit set (the ramp is "
+            "what the simulations and the envelope's approach scan run; the theorem itself holds for a fixed set "
+            "point in permanent contact, so neither the ramp nor the impact it leads to is covered by the "
+            "certificate)")
     lines = [
         "Run-time checks (around the law (16), not part of it):",
         f"- Status: {step} returns {code['ok']} or a sum of bit flags: {code['nonfinite_input']} the sample "

@@ -116,6 +116,13 @@ def franka_impedance(ctrl: ControllerExport) -> str:
         "term), the force sensor's filter and delay, T; rotational_stiffness and "
         "nullspace_stiffness are not part of the certificate (left out: keep your own).",
     ]
+    arm = (ctrl.problem.get("robot") or {}).get("name")
+    if arm != "panda":
+        lines.append(
+            f"Arm: the certificate's inertia bounds are those of "
+            f"{'the ' + repr(arm) + ' arm' if arm else 'the problem file (raw bounds, no arm)'}, not of a "
+            "Franka Panda: on a Panda they cover nothing. Certify for the Panda first (robot.name = "
+            "\"panda\" in the problem file, its workspace box on the Panda) and export that.")
     if ctrl.kp > _FRANKA_RANGE:
         lines.append(f"Range: compliance_param.cfg limits translational_stiffness to [0, {_FRANKA_RANGE:g}] "
                      f"N/m; k_P = {ctrl.kp!r} N/m is above it: dynamic reconfigure clamps it unless "
