@@ -310,3 +310,31 @@ def test_cli_proof6_json_says_no_bound_is_proved_yet_when_the_budget_ends_first(
     jsonschema.validate(doc, schema, cls=jsonschema.Draft202012Validator)
     with pytest.raises(jsonschema.ValidationError):  # the shape is closed: no bounds slip in
         jsonschema.validate({**doc, "lambda_max": 1.0}, schema, cls=jsonschema.Draft202012Validator)
+
+
+@pytest.mark.slow
+def test_a_face_that_cannot_be_enclosed_is_not_said_to_map_inside_the_box() -> None:
+    """New-user trial: on the 6-DOF example's pose box the joint box's faces reach the elbow's
+    straight configuration (q_3 = π, J_x singular), where the forms fail; the refusal said the
+    face point "maps to x = …, inside the box" for a point outside it. The point it names is
+    checked against the box here: the message says inside only for a point inside."""
+    import re
+
+    from typer.testing import CliRunner
+
+    from lyapforce.cli import app
+
+    r = CliRunner().invoke(app, [
+        "bounds", "--robot", "ur5", "--dof", "6", "--workspace", "0.35:0.45,-0.05:0.05,0.12:0.18",
+        "--e-max", "0.01", "--reference-orientation", "3.141592653589793,0,0",
+        "--orientation-box=-0.15:0.15,-0.15:0.15,-0.15:0.15", "--proof", "--quiet"])
+    assert r.exit_code == 2 and "Traceback" not in r.output
+    m = re.search(r"maps to x = \(([^)]*)\) m", r.output)
+    assert m, r.output
+    x = np.array([float(v) for v in m.group(1).split(",")])
+    lo = np.array([0.35, -0.05, 0.12, -0.015, -0.015, -0.015])  # L = 0.1 m: L·φ in ±0.015 m
+    hi = np.array([0.45, 0.05, 0.18, 0.015, 0.015, 0.015])
+    inside = bool(np.all(x >= lo) and np.all(x <= hi))
+    assert ("inside the box" in r.output.split("maps to x")[1][:120]) == inside
+    if not inside:
+        assert "could not be enclosed" in r.output

@@ -632,7 +632,13 @@ class _Arm6Plant:
         hit = ""
         if self.face_hit is not None:
             k, qh, xh = self.face_hit
-            hit = f" (the face of joint {k + 1} at q = {_fmt(qh)} maps to x = {_fmt(xh)} m, inside the box)"
+            xa = np.asarray(xh, dtype=float)
+            if bool(np.all(xa >= self.w_lo) and np.all(xa <= self.w_hi)):
+                hit = f" (the face of joint {k + 1} at q = {_fmt(qh)} maps to x = {_fmt(xh)} m, inside the box)"
+            else:  # the piece's point lies outside, but no enclosure of the piece proved it (none found)
+                hit = (f" (on the face of joint {k + 1}, a piece round q = {_fmt(qh)}, whose centre maps to "
+                       f"x = {_fmt(xh)} m outside the box, could not be enclosed tightly enough to prove it "
+                       "misses the box: the forms fail there, as they do near a singularity of J_x)")
         raise ProofCoverageError(
             f"{self.arm.name}: could not prove a joint box around the {self.branch!r} branch's solution "
             f"q = {_fmt(q_c)} whose faces all map outside the pose box{hit}, so neither the branch's image "
