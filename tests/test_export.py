@@ -682,15 +682,18 @@ delay_samples = 3
 
 
 def test_gains_whose_digital_loop_fails_are_refused_with_one_verdict_and_the_command_that_shows_why(tmp_path):
-    """New-user trial: the refusal sent the user to `check`, which does not check the digital loop,
-    and a forced export said NOT CERTIFIED two lines above 'Verdict: CERTIFIED …'."""
+    """New-user trial: the refusal sent the user to `check`, which did not check the digital loop
+    then (it does now, so the refusal points to it; a later trial found `envelope` does not give the
+    largest stable T), and a forced export said NOT CERTIFIED two lines above 'Verdict: CERTIFIED …'."""
     prob = tmp_path / "p.toml"
     prob.write_text(_T_VIOLATED)
     gains = ["--kp", "4000", "--kd", "300", "--kf", "0.5", "--ki", "20"]
     r = runner.invoke(app, ["export", str(prob), *gains, "--format", "c", "--out", str(tmp_path / "a")])
     assert r.exit_code == 1, r.output
-    assert "NOT certified for this digital loop" in r.output and "`lyapforce envelope`" in r.output
-    assert "`lyapforce check` with the same gains for why" not in r.output
+    assert "NOT certified for this digital loop" in r.output
+    text = " ".join(r.output.split())
+    assert "`lyapforce check` with the same gains shows the digital loop's scan at T" in text
+    assert "`lyapforce tune` designs gains with T as a constraint" in text and "`lyapforce envelope`" not in text
     r = runner.invoke(app, ["export", str(prob), *gains, "--format", "c", "--out", str(tmp_path / "b"), "--force"])
     assert r.exit_code == 0, r.output
     header = (tmp_path / "b" / "lyapforce_controller.h").read_text()
