@@ -328,6 +328,9 @@ def test_the_period_check_flags_both_sides_and_rescales_nothing(exports):
         before = c.p.raw
         cases = [(T, True), (T * (1 + 0.999 * tol), True), (T * (1 - 0.999 * tol), True),
                  (T * (1 + 1.001 * tol), False), (T * (1 - 1.001 * tol), False), (2 * T, False),
+                 # exactly at the tolerance (new-user trial: 0.0011 at T = 1 ms, tol 0.1, was refused by
+                 # rounding), and a hair beyond it
+                 (T + tol * T, True), (T * (1 + tol), True), (T * (1 + tol * (1 + 1e-9)), False),
                  (0.0, False), (-T, False), (float("nan"), False), (float("inf"), False)]
         for dt, ok in cases:
             assert bool(lib.w_period_ok(c.p, dt)) is ok, (tol, dt)
@@ -437,3 +440,35 @@ def test_python_inputs_of_the_wrong_shape_are_named(exports):
         mod["Params"](u_limit=[1.0] * 3)
     with pytest.raises(ValueError, match="the field kp is missing; start from certified_params()"):
         mod["Params"]()
+
+
+@needs_cc
+def test_a_held_command_is_clipped_by_the_limit_in_force_when_it_is_output(exports, rng):
+    """New-user trial: with a computation delay, lowering u_max between samples let the held
+    command (computed under the old limit) out with |u| > u_max while the status said SATURATED.
+    Both sides: a limit below the held command clips the output to it and sets LF_SATURATED; a
+    limit above it leaves the output the held command bit for bit, with no flag from the output."""
+    ctrl, lib, mod = exports["always-ramp-computation-delay1"]
+    assert ctrl.software_delay
+    for lowered in (True, False):
+        c = _C(lib, (0.0, 0.0, 0.0))
+        p, s = mod["certified_params"](), mod["State"]()
+        for _ in range(5):  # no limit: the held command is the law's
+            x, xdot, f, g = _inputs(rng)
+            c.step(x, xdot, f, g)
+            mod["step_status"](p, s, x.tolist(), xdot.tolist(), f.tolist(), g.tolist())
+        held = np.array(s.u_held)
+        limit = 0.5 * np.abs(held).max() if lowered else 10.0 * np.abs(held).max()
+        lib.w_params(c.p, _arr([limit] * 3), PERIOD_TOLERANCE)
+        p.u_max = [limit] * 3
+        x, xdot, f, g = _inputs(rng)
+        st_c, u_c = c.step(x, xdot, f, g)
+        st_py, u_py = mod["step_status"](p, s, x.tolist(), xdot.tolist(), f.tolist(), g.tolist())
+        assert np.allclose(u_c, u_py, rtol=RTOL, atol=0.0)
+        if lowered:
+            assert st_c & SATURATED and st_py & SATURATED
+            assert np.all(np.abs(u_c) <= limit) and np.all(np.abs(np.array(u_py)) <= limit)
+            np.testing.assert_allclose(u_c, np.clip(held, -limit, limit), rtol=RTOL, atol=0.0)
+        else:
+            assert np.array_equal(np.array(u_py), held)
+            np.testing.assert_allclose(u_c, held, rtol=RTOL, atol=0.0)

@@ -333,11 +333,12 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
         "}",
         "",
         "/* 1 when the measured sample period dt (s) is within p->period_tolerance of T, else 0 (also for",
-        " * a NaN, infinite or non-positive dt; a negative or NaN period_tolerance flags every dt). It only",
-        " * reports: nothing rescales the gains. */",
+        " * a NaN, infinite or non-positive dt; a negative or NaN period_tolerance flags every dt); the bound",
+        " * |dt - T| <= period_tolerance T holds to 1e-12 relative, so that dt = (1 + tol) T passes despite",
+        " * rounding. It only reports: nothing rescales the gains. */",
         "static inline int lf_period_ok(const lf_params *p, double dt)",
         "{",
-        "    return isfinite(dt) && dt > 0.0 && fabs(dt - p->T) <= p->period_tolerance * p->T;",
+        "    return isfinite(dt) && dt > 0.0 && fabs(dt - p->T) <= p->period_tolerance * p->T * (1.0 + 1e-12);",
         "}",
         "",
         "/* One sample: x, xdot (m, m/s), f the raw contact force the arm exerts (N), g = g(x) (N) -> u (N).",
@@ -474,6 +475,15 @@ def c_header(ctrl: ControllerExport, *, m: int | None = None) -> str:
         "        s->u_held[i] = un[i];",
         "    }",
     ]
+    if delay:  # the held command was clipped by the limit of its own sample: clip it by today's too
+        L += [
+            "    for (i = 0; i < LF_M; ++i) {",
+            "        if (p->u_max[i] > 0.0 && (u[i] > p->u_max[i] || u[i] < -p->u_max[i])) {",
+            "            u[i] = u[i] > 0.0 ? p->u_max[i] : -p->u_max[i];",
+            "            status |= LF_SATURATED;",
+            "        }",
+            "    }",
+        ]
     L += [
         "    for (i = 0; i < LF_M; ++i) {",
         "        s->fm[i] = fm[i];",

@@ -662,7 +662,8 @@ def runtime_lines(ctrl: ControllerExport, *, c: bool) -> list[str]:
         f"{pre}SATURATED and its integral w_i holds for that sample (anti-windup by conditional integration: "
         "the force error of a clipped component is not integrated; the clamped variant's bound on |w| "
         "still applies); the other components run as usual. With a computation delay the limit acts on "
-        "the command when it is computed. WHILE THE LIMIT ACTS THE RUNNING LAW IS NOT THE CERTIFIED (16): "
+        "the command when it is computed, and again on the held command when it is output (so that "
+        "|u_i| <= u_max[i] holds for every output even when u_max is lowered between samples). WHILE THE LIMIT ACTS THE RUNNING LAW IS NOT THE CERTIFIED (16): "
         "the certificate does not cover those samples, nor the transient they start.",
         f"- Sample period: the certificate is for T = {ctrl.sample_period!r} s only. {ok}(p, dt) returns "
         f"{'1' if c else 'True'} when the measured period dt satisfies |dt - T| <= {par}.period_tolerance T "

@@ -132,8 +132,8 @@ def _limits(p):
 
 def period_ok(p, dt):
     """True when the measured sample period dt (s) is within p.period_tolerance of T, |dt - T| <=
-    p.period_tolerance T; False otherwise (also for a NaN, infinite or non-positive dt). It only
-    reports: nothing rescales the gains."""
+    p.period_tolerance T (to 1e-12 relative, so that dt = (1 + tol) T passes despite rounding); False
+    otherwise (also for a NaN, infinite or non-positive dt). It only reports: nothing rescales the gains."""
     try:
         dt = float(dt)
     except (TypeError, ValueError):
@@ -142,7 +142,7 @@ def period_ok(p, dt):
     if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not (math.isfinite(tol) and tol >= 0.0):
         raise ValueError(f"Params.period_tolerance = {{tol!r}}: give the accepted |dt - T| / T as a number "
                          f">= 0 (PERIOD_TOLERANCE = {{PERIOD_TOLERANCE!r}} by default)")
-    return math.isfinite(dt) and dt > 0.0 and abs(dt - p.T) <= tol * p.T
+    return math.isfinite(dt) and dt > 0.0 and abs(dt - p.T) <= tol * p.T * (1.0 + 1e-12)
 
 
 def step(p, s, x, xdot, f, g):
@@ -211,6 +211,12 @@ def step_status(p, s, x, xdot, f, g):
     # under a computation delay apply the u of the previous sample (the first sample its own)
     u = un if not COMPUTATION_DELAY or s.j == 0 else s.u_held
     s.u_held = un
+    if COMPUTATION_DELAY:  # the held command was clipped by its own sample's limit: clip by today's too
+        for i in range(M):
+            if u_max[i] > 0.0 and (u[i] > u_max[i] or u[i] < -u_max[i]):
+                u = list(u)
+                u[i] = u_max[i] if u[i] > 0.0 else -u_max[i]
+                status = SATURATED
     s.fm, s.xd = fm, xd
     # (4) the force integral, held with the sample (rectangle rule, from the derivation); a clipped
     # component's holds (anti-windup)
