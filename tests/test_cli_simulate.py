@@ -231,3 +231,21 @@ def test_the_peak_normal_force_line_reads_the_same_for_3_and_6_coordinates(point
         assert r.exit_code == 0, r.output
         (row,) = [ln for ln in r.stdout.splitlines() if ln.startswith("peak normal force ")]
         assert row.endswith(" N")
+
+
+def test_a_negative_sample_period_is_refused_before_any_note_and_bounds_are_judged_before_pairing():
+    """New-user trial: `simulate --sample-period -1` printed a note about running at T = -1 s
+    before refusing it, and `tune --lambda-max -1` asked for --phi instead of refusing -1.
+    Both sides: -1 is refused (exit 2, naming the flag), 0 (continuous) and Φ = 0 are accepted."""
+    r = runner.invoke(app, ["simulate", "--sample-period", "-1"])
+    assert r.exit_code == 2 and "note:" not in r.output
+    assert "--sample-period: must be >= 0 s" in r.output
+    r = runner.invoke(app, ["tune", "--lambda-max", "-1"])
+    assert r.exit_code == 2 and "--lambda-max: must be > 0 kg" in r.output and "give both" not in r.output
+    r = runner.invoke(app, ["tune", "--phi", "-1"])
+    assert r.exit_code == 2 and "--phi: must be >= 0 kg" in r.output
+    r = runner.invoke(app, ["check", "--lambda-max", "20", "--phi", "0", "--kp", "400", "--kd", "120",
+                            "--kf", "0.5", "--ki", "2"])
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(app, ["tune", "--lambda-max", "20"])
+    assert r.exit_code == 2 and "give both" in r.output  # a missing partner is still named

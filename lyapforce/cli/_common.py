@@ -700,6 +700,12 @@ class Overrides:
             def pick(flag: float | None, name: str) -> float | None:
                 return flag if flag is not None else (None if table is None else getattr(table, name))
 
+            # a given value is judged first: `--lambda-max -1` is a bad value, not a missing --phi
+            for flag, value in (("--lambda-max", self.lambda_max), ("--lambda-min", self.lambda_min)):
+                if value is not None:
+                    positive_number(flag, value, unit="kg")
+            if self.phi is not None and not self.phi >= 0:  # Φ = 0 is a constant inertia
+                raise SpecError("--phi", f"must be >= 0 kg, got {self.phi!r}.")
             lm, ph = pick(self.lambda_max, "lambda_max"), pick(self.phi, "phi")
             if lm is None or ph is None:
                 raise SpecError(

@@ -23,6 +23,7 @@ from lyapforce.cli._common import (
     QuietFlag,
     design_gains_text,
     emit_json,
+    fail,
     flag_group,
     guarded,
     num,
@@ -284,6 +285,8 @@ def simulate_command(
     )
     choice = resolve_gains(prob, flags, show_progress=False if quiet else None)
     T = prob.simulation.sample_period
+    if sample_period is not None and not sample_period >= 0:  # refused before the note about it
+        fail(f"--sample-period: must be >= 0 s (0: continuous time), got {sample_period!r}.")
     if sample_period is not None and sample_period != T and not quiet:
         typer.echo(
             f"note: the gains were chosen and checked for the problem's sample period "
