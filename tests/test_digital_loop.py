@@ -266,10 +266,38 @@ def test_the_sample_period_constraint_is_the_envelopes_scan(tmp_path):
                                                    "k_max_sampled": [1.0, 1.0e10]}
 
 
+def test_tune_designs_the_case_with_less_damping_stable_over_the_whole_range(tmp_path):
+    """Issue 24's 2 ms case through `tune` (it designs its own gains within the default limits).
+    Its first design (k_D = 2000 N·s/m, the limit) loses stability inside [2e3, 3.8e6] N/m and k_F
+    cannot help (it is 0); tune refused it until it learned to lower k_D (session 13's new-user
+    trial). Now it designs k_D below the limit, and the envelope's own scan of those gains finds
+    no loss of stability over the range."""
+    from typer.testing import CliRunner
+
+    from lyapforce.analysis.stiffness import SamplePeriodConstraint
+    from lyapforce.cli import app
+    from lyapforce.gains.workflow import design, problem_bounds
+    from lyapforce.spec import load_problem
+    from lyapforce.status import SamplePeriodStatus
+
+    path = tmp_path / "case1.toml"
+    path.write_text(_CASE_SAMPLE_PERIOD, encoding="utf-8")
+    r = CliRunner().invoke(app, ["tune", str(path)])
+    assert r.exit_code == 0, r.output
+    assert "gain limits lowered to meet it: k_D <=" in " ".join(r.output.split())
+    prob = load_problem(path)
+    run = design(replace(prob, gains=None), show_progress=False)
+    assert run.sample_period is SamplePeriodStatus.MET_KF_CAPPED and run.gains.kd < 2000.0
+    c = SamplePeriodConstraint.from_problem(prob, problem_bounds(prob).plant)
+    assert c.satisfied(run.gains) and c.limit(run.gains).k_max is None  # no loss on the scan
+    assert not c.satisfied(replace(run.gains, kd=2000.0))  # the limit's k_D still fails
+
+
 def test_tune_refuses_the_case_with_the_envelopes_number(tmp_path):
-    """Issue 24's 2 ms case through `tune` (it designs its own gains within the default limits):
-    none keeps the loop stable over [2e3, 3.8e6] N/m, exit 1, and the message gives where the last
-    design loses stability -- the envelope's k_max_sampled of those gains, not a bare radius."""
+    """Issue 24's 2 ms case with k_D held at 1900-2000 N·s/m (limits.kd), so that lowering it
+    cannot help: none keeps the loop stable over [2e3, 3.8e6] N/m, exit 1, and the message gives
+    where the last design loses stability -- the envelope's k_max_sampled of those gains, not a
+    bare radius."""
     import re
 
     from typer.testing import CliRunner
@@ -280,7 +308,7 @@ def test_tune_refuses_the_case_with_the_envelopes_number(tmp_path):
     from lyapforce.spec import Gains, load_problem
 
     path = tmp_path / "case1.toml"
-    path.write_text(_CASE_SAMPLE_PERIOD, encoding="utf-8")
+    path.write_text(_CASE_SAMPLE_PERIOD + "[limits]\nkd = { min = 1900.0, max = 2000.0 }\n", encoding="utf-8")
     r = CliRunner().invoke(app, ["tune", str(path)])
     assert r.exit_code == 1, r.output
     out = " ".join(r.output.split())
