@@ -214,6 +214,18 @@ def k_max_sampled(
 
 
 # --------------------------------------------------------------------------- tune's constraint
+def _largest_passing(ok: Any, lo: float, hi: float, resolution: float) -> float:
+    """Bisection between ``lo`` (passes ``ok``) and ``hi`` (fails) down to ``resolution``: the
+    largest passing value found, itself passing."""
+    while hi - lo > resolution:
+        mid = 0.5 * (lo + hi)
+        if ok(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
 #: Values of the geometric scan of :meth:`SamplePeriodConstraint.largest_gain` (ratio about 1.3
 #: from limits.kd.max = 500 down to 10 N·s/m).
 GAIN_SCAN = 16
@@ -412,14 +424,7 @@ class SamplePeriodConstraint:
 
         if not self.satisfied(with_kf(0.0)):
             return None
-        lo, hi = 0.0, gains.kf
-        while hi - lo > rtol * max(gains.kf, 1.0):
-            mid = 0.5 * (lo + hi)
-            if self.satisfied(with_kf(mid)):
-                lo = mid
-            else:
-                hi = mid
-        return lo
+        return _largest_passing(lambda v: self.satisfied(with_kf(v)), 0.0, gains.kf, rtol * max(gains.kf, 1.0))
 
     def largest_gain(self, gains: Gains, name: str, lowest: float, *, rtol: float = 1e-3) -> float | None:
         """Largest value of gain ``name`` in ``[lowest, its value]`` (others fixed) meeting the
@@ -474,13 +479,7 @@ class SamplePeriodConstraint:
                 break
         if lo is None or hi is None:
             return None
-        while hi - lo > rtol * top:
-            mid = 0.5 * (lo + hi)
-            if ok(mid):
-                lo = mid
-            else:
-                hi = mid
-        return lo
+        return _largest_passing(ok, lo, hi, rtol * top)
 
 
 # --------------------------------------------------------------------------- the approach

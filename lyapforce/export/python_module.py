@@ -212,9 +212,9 @@ def step_status(p, s, x, xdot, f, g):
     u = un if not COMPUTATION_DELAY or s.j == 0 else s.u_held
     s.u_held = un
     if COMPUTATION_DELAY:  # the held command was clipped by its own sample's limit: clip by today's too
+        u = list(u)
         for i in range(M):
             if u_max[i] > 0.0 and (u[i] > u_max[i] or u[i] < -u_max[i]):
-                u = list(u)
                 u[i] = u_max[i] if u[i] > 0.0 else -u_max[i]
                 status = SATURATED
     s.fm, s.xd = fm, xd

@@ -103,12 +103,15 @@ def tune_sampled(
     from lyapforce.spec import Gains, Range
 
     lim = limits
-    kd_cap: float | None = None  # the k_D ceiling the digital loop asked for, if any
+
+    def lowered_for_damping() -> bool:  # k_D's or k_I's ceiling already lowered for the loop at T
+        return lim.kd.hi < limits.kd.hi or lim.ki.hi < limits.ki.hi
+
     for rounds in range(1, SAMPLED_TUNE_MAX_ROUNDS + 1):
         try:
             res = tune(bounds, lim, stiffness=stiffness, design=design, solver=solver)
         except InfeasibleError:
-            if kd_cap is None:
+            if not lowered_for_damping():
                 raise
             # (41)-(43) need more damping (or a faster integral) than the digital loop at T allows
             raise InfeasibleError(
@@ -136,16 +139,14 @@ def tune_sampled(
         # (SamplePeriodConstraint.largest_gain). k_D first, judged with the mildest k_F and k_I
         # the limits allow; then k_I, when the design at the lower k_D still fails.
         mild = Gains(res.gains.kp, res.gains.kd, lim.kf.lo, lim.ki.lo)
-        kd = None if kd_cap is not None else constraint.largest_gain(mild, "kd", lim.kd.lo)
+        kd = None if lowered_for_damping() else constraint.largest_gain(mild, "kd", lim.kd.lo)
         if kd is not None and kd < res.gains.kd:
-            kd_cap = max(lim.kd.lo, 0.99 * kd)
-            lim = replace(lim, kd=Range(lim.kd.lo, kd_cap, "limits.kd"))
+            lim = replace(lim, kd=Range(lim.kd.lo, max(lim.kd.lo, 0.99 * kd), "limits.kd"))
             continue
         ki = constraint.largest_gain(Gains(res.gains.kp, res.gains.kd, lim.kf.lo, res.gains.ki), "ki", lim.ki.lo)
         if ki is None or ki >= res.gains.ki:
             break
         lim = replace(lim, ki=Range(lim.ki.lo, max(lim.ki.lo, 0.99 * ki), "limits.ki"))
-        kd_cap = lim.kd.hi if kd_cap is None else kd_cap
     T = constraint.sample_period
     loss = verdict.first_loss
     k_lo, k_hi = constraint.stiffness
