@@ -443,20 +443,28 @@ def test_batched_phi_covering_bounds_pinocchio_phi_and_matches_the_arb_covering(
             assert fast <= ref * 1.05  # as tight as the arb covering, within a few per cent
 
 
+@pytest.mark.parametrize("n", [3, 6])
 @pytest.mark.parametrize("scale", [1.0, 1e-7, 1e6], ids=["unit", "tiny", "huge"])
-def test_batched_weyl_bounds_hold_for_symmetric_members(scale):
-    rng = np.random.default_rng(6)
+def test_batched_weyl_bounds_hold_for_symmetric_members(scale, n):
+    """n × n (3 for the 3-joint proof, 6 for the 6-DOF covering): every symmetric member's
+    eigenvalues in [lo, hi] (slack 1e-11 relative to the scale), and the bounds within the
+    radius's Frobenius norm of the midpoint's eigenvalues."""
+    rng = np.random.default_rng(6 + n)
     M = 40
-    Am = rng.standard_normal((3, 3, M)) * scale  # not symmetric: the members are the symmetric ones
-    Ar = np.abs(rng.standard_normal((3, 3, M))) * scale * 0.05 + np.abs(Am - Am.transpose(1, 0, 2))
+    Am = rng.standard_normal((n, n, M)) * scale  # not symmetric: the members are the symmetric ones
+    Ar = np.abs(rng.standard_normal((n, n, M))) * scale * 0.05 + np.abs(Am - Am.transpose(1, 0, 2))
     lo, hi = mf.weyl_bounds_many(Am, Ar)
     S = 0.5 * (Am + Am.transpose(1, 0, 2))
     for _ in range(30):
-        t = rng.uniform(-1, 1, (3, 3, M))
+        t = rng.uniform(-1, 1, (n, n, M))
         t = 0.5 * (t + t.transpose(1, 0, 2))
         A = S + t * np.minimum(Ar, Ar.transpose(1, 0, 2)) * 0.999
         w = np.linalg.eigvalsh(np.moveaxis(A, -1, 0))
         assert np.all(w[:, 0] >= lo - 1e-12 * scale * 10) and np.all(w[:, -1] <= hi + 1e-12 * scale * 10)
+    ws = np.linalg.eigvalsh(np.moveaxis(S, -1, 0))
+    R = np.minimum(Ar, Ar.transpose(1, 0, 2)) + np.abs(Am - S)
+    fro = np.sqrt(np.sum(R * R, axis=(0, 1)))
+    assert np.all(ws[:, 0] - lo <= 1.001 * fro + 1e-9 * scale) and np.all(hi - ws[:, -1] <= 1.001 * fro + 1e-9 * scale)
 
 
 def test_batched_pencil_test_proves_only_true_bounds():
@@ -586,3 +594,88 @@ def test_each_branch_gets_its_own_sampled_estimate_from_the_worst_case_one():
         for f in ("lambda_min", "lambda_max", "phi", "sigma_min_J", "lambda_min_at", "lambda_max_at", "phi_at"):
             assert getattr(got, f) == getattr(alone, f), (bb.name, f)
         assert got.workspace.branch == bb.name
+
+
+# --------------------------------------------------------------------------- the covering of S^{m-1}
+def _phi_true(D: np.ndarray, rng: np.random.Generator, starts: int = 40) -> float:
+    """φ of a thin tensor (m, n, n) by projected ascent from many random starts (an
+    evaluation independent of the covering and of :func:`phi_unit`'s sweep)."""
+    m = D.shape[0]
+    best = 0.0
+    for _ in range(starts):
+        e = rng.standard_normal(m)
+        e /= np.linalg.norm(e)
+        for _ in range(200):  # e ← w(v)/‖w(v)‖, v the top eigenvector in |λ|: never decreases φ
+            A = np.einsum("i,iab->ab", e, D)
+            w, V = np.linalg.eigh(A)
+            v = V[:, np.argmax(np.abs(w))]
+            g = np.einsum("a,iab,b->i", v, D, v)
+            e = g / np.linalg.norm(g)
+        best = max(best, float(np.max(np.abs(np.linalg.eigvalsh(np.einsum("i,iab->ab", e, D))))))
+    return best
+
+
+def _sym_tensor(rng: np.random.Generator, m: int, n: int) -> np.ndarray:
+    D = rng.standard_normal((m, n, n))
+    return 0.5 * (D + D.transpose(0, 2, 1))
+
+
+@pytest.mark.parametrize("m", [3, 6])
+def test_covering_in_m_dimensions_bounds_phi_and_reaches_the_target(m):
+    """Thin tensors: the bound is ≥ φ (independent ascent, 1e-9 relative slack for that
+    evaluation's rounding) and, with a target 5 % above φ, it reaches the target — below the
+    Frobenius bound, which alone stays above φ by more than the target allows."""
+    rng = np.random.default_rng(40 + m)
+    B = 5
+    Ds = [_sym_tensor(rng, m, m) for _ in range(B)]
+    phis = np.array([_phi_true(D, rng) for D in Ds])
+    Dm = np.stack(Ds, axis=-1)
+    got = mf.phi_covering_nd(Dm, np.zeros_like(Dm), 1.05 * phis, 20000)
+    assert np.all(got >= phis * (1 - 1e-9))
+    assert np.all(got <= 1.05 * phis)
+    fro = np.array([np.linalg.norm(D.reshape(m, -1).T, 2) for D in Ds])
+    assert np.all(fro >= phis * (1 - 1e-9))
+    if m == 6:
+        assert np.any(fro > 1.05 * phis)  # where the covering is needed at all
+
+
+def test_covering_of_balls_bounds_every_member():
+    """Ball tensors (6, 6, 6): the bound is ≥ φ of random symmetric members of the balls,
+    whatever the target (a stopped covering is still a bound)."""
+    rng = np.random.default_rng(9)
+    B = 3
+    Dm = np.stack([_sym_tensor(rng, 6, 6) for _ in range(B)], axis=-1)
+    Dr = 0.02 * np.abs(np.stack([_sym_tensor(rng, 6, 6) for _ in range(B)], axis=-1))
+    Dr = np.maximum(Dr, Dr.transpose(0, 2, 1, 3))
+    for tgt_scale, cells in ((1.1, 20000), (0.5, 200)):
+        phis_mid = np.array([_phi_true(Dm[..., k], rng, 10) for k in range(B)])
+        got = mf.phi_covering_nd(Dm, Dr, tgt_scale * phis_mid, cells)
+        for k in range(B):
+            for _ in range(5):
+                t = rng.uniform(-1, 1, (6, 6, 6))
+                t = 0.5 * (t + t.transpose(0, 2, 1))
+                member = Dm[..., k] + t * Dr[..., k]
+                assert _phi_true(member, rng, 6) <= got[k] * (1 + 1e-9)
+
+
+def test_covering_of_a_6dof_box_beats_the_frobenius_bound_and_holds_at_points():
+    """On a UR5 joint box of half-width 0.1 mrad (the whole arm, tool pointing down), the
+    covering bound of φ over the box's ∂B/∂x enclosure is ≥ φ at random configurations of the
+    box and below the Frobenius bound of the same enclosure (which exceeds φ there by ~35 %)."""
+    from lyapforce.plant.intervals import _phi_frobenius
+    from lyapforce.plant.operational import ur5_arm6
+    from lyapforce.plant.proof6 import PoseEvaluator
+    from lyapforce.spec import OperationalCoordinates
+
+    arm = ur5_arm6().with_coordinates(OperationalCoordinates(reference_orientation=(np.pi, 0.0, 0.0), length_scale=0.1))
+    q = arm.ik(np.array([0.4, 0.0, 0.15, 0.0, 0.0, 0.0]), branch="left_up_noflip")
+    h = 1e-4
+    enc = PoseEvaluator(arm).enclose(q - h, q + h)
+    rng = np.random.default_rng(3)
+    pts = [_phi_true(arm.dB_dx(q + rng.uniform(-h, h, 6)), rng, 8) for _ in range(6)]
+    guide = max(pts)
+    got = proof._phi_cover_nd(list(enc.D), 1.15 * guide, guide, None)
+    fro = _phi_frobenius(list(enc.D))
+    assert guide <= got <= 1.15 * guide < fro
+    # a target the covering cannot reach from these balls: skipped (inf), the box is split instead
+    assert proof._phi_cover_nd(list(enc.D), 0.9 * guide, guide, None) == float("inf")

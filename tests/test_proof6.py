@@ -230,7 +230,8 @@ def test_cli_proof6_a_singular_pose_box_is_refused_with_the_point(arm):
 def test_cli_proof6_completes_on_a_tiny_box_with_a_loose_target():
     """2 mm cube × ±0.5 mrad, tolerance 90 %: the proof closes (exit 0, ``complete``), and its
     bounds bracket the sampled ones; λ_M and σ_min(J_x) within a few % (measured 0.5 % and 3 %),
-    Φ only within the loose target (the Frobenius bound of first-order ∂B/∂x enclosures)."""
+    Φ only within the loose target (first-order ∂B/∂x enclosures: at a 50 % target the proof
+    closes in about 40 s with the covering of S⁵, see docs/theory.rst)."""
     args = ["bounds", "--robot", "ur5", "--dof", "6", "--workspace", "0.399:0.401,-0.001:0.001,0.149:0.151",
             "--reference-orientation", "3.141592653589793,0,0",
             "--orientation-box=-0.0005:0.0005,-0.0005:0.0005,-0.0005:0.0005", "--length-scale", "0.1",

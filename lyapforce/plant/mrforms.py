@@ -79,13 +79,14 @@ the tests compare with this one.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import cache
 
 import numpy as np
 from flint import arb, arb_mat
 
 __all__ = [
     "BForm", "BatchEnclosures", "forms_batch", "up_bound", "eig_bounds_mv_many", "phi_covering", "mr_of",
-    "pencil_positive_many", "weyl_bounds_many", "sigma_min_lb_many", "phi_covering_many",
+    "pencil_positive_many", "weyl_bounds_many", "sigma_min_lb_many", "phi_covering_many", "phi_covering_nd",
     "U", "G", "K_OPS", "N_DOT", "BIG",
 ]
 
@@ -973,29 +974,28 @@ def _combine_per(c: np.ndarray, Xm: np.ndarray, Xr: np.ndarray) -> tuple[np.ndar
 _ALPHAS = (1.0, 0.3, 0.1, 0.03, 0.01, 0.003)
 
 
-def _ratios() -> np.ndarray:
-    """``s_i/s_j`` (upper bounds) of the scalings ``s = α e_k + (1 − e_k)``: (len(_ALPHAS), 2, 3, 3), k = 0 then 2.
-    Diagonal entries 0 (the discs' radii skip them)."""
-    R = np.ones((len(_ALPHAS), 2, 3, 3))
+@cache
+def _ratios(n: int = 3) -> np.ndarray:
+    """``s_i/s_j`` (upper bounds) of the scalings ``s = α e_k + (1 − e_k)``: (len(_ALPHAS), 2, n, n),
+    k = 0 then n − 1. Diagonal entries 0 (the discs' radii skip them)."""
+    R = np.ones((len(_ALPHAS), 2, n, n))
     for a, alpha in enumerate(_ALPHAS):
         inv_alpha = float(_upn(1.0 / alpha))  # ≥ 1/α
-        for kk, k in enumerate((0, 2)):
+        for kk, k in enumerate((0, n - 1)):
             R[a, kk, k, :] = alpha  # i = k: α / 1, exact
             R[a, kk, :, k] = inv_alpha  # j = k: 1 / α
-    R[:, :, np.arange(3), np.arange(3)] = 0.0
+    R[:, :, np.arange(n), np.arange(n)] = 0.0
+    R.setflags(write=False)
     return R
-
-
-_RATIOS = _ratios()
 
 
 def _gershgorin_many(Tm: np.ndarray, Tr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(lo, hi)`` (M,): Gershgorin bounds of the eigenvalues of every real-spectrum matrix in
-    the balls ``T`` (3, 3, M), after the similarity ``diag(s) T diag(s)⁻¹`` with ``s = α e_k + (1 − e_k)``
-    (``k = 0`` for lo, ``k = 2`` for hi), best of :data:`_ALPHAS` (as :func:`~lyapforce.plant.intervals._gershgorin`)."""
+    the balls ``T`` (n, n, M), after the similarity ``diag(s) T diag(s)⁻¹`` with ``s = α e_k + (1 − e_k)``
+    (``k = 0`` for lo, ``k = n − 1`` for hi), best of :data:`_ALPHAS` (as :func:`~lyapforce.plant.intervals._gershgorin`)."""
     a = _up(np.abs(Tm) + Tr)  # ≥ |T'_ij|
-    rad = _up(np.einsum("akij,ijM->akiM", _RATIOS, a))  # disc radii, (alpha, k, i, M)
-    dm, dr = np.diagonal(Tm).T, np.diagonal(Tr).T  # (3, M)
+    rad = _up(np.einsum("akij,ijM->akiM", _ratios(Tm.shape[0]), a))  # disc radii, (alpha, k, i, M)
+    dm, dr = np.diagonal(Tm).T, np.diagonal(Tr).T  # (n, M)
     dlo = _dn(dm - dr)
     dhi = _upn(dm + dr)
     lo = np.max(np.min(_dn(dlo[None] - rad[:, 0]), axis=1), axis=0)
@@ -1004,7 +1004,7 @@ def _gershgorin_many(Tm: np.ndarray, Tr: np.ndarray) -> tuple[np.ndarray, np.nda
 
 
 def _congruence(V: np.ndarray, Xm: np.ndarray, Xr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``Vᵀ X V`` for exact float ``V`` (3, 3, M) and balls ``X`` (3, 3, K, M): midpoints and radii."""
+    """``Vᵀ X V`` for exact float ``V`` (n, n, M) and balls ``X`` (n, n, K, M): midpoints and radii."""
     Vb = V[:, :, None, :]
     Va = np.abs(Vb)
     Vt, Vta = Vb.transpose(1, 0, 2, 3), Va.transpose(1, 0, 2, 3)
@@ -1019,7 +1019,7 @@ def eig_bounds_mv_many(
     box: tuple[np.ndarray, np.ndarray], centre: tuple[np.ndarray, np.ndarray],
     slopes: Sequence[tuple[np.ndarray, np.ndarray]], steps: Sequence[tuple[float, float]],
 ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`lyapforce.plant.intervals._eig_bounds_mv` (``direct=False``) for M ball matrices (3, 3, M) at once.
+    """:func:`lyapforce.plant.intervals._eig_bounds_mv` (``direct=False``) for M ball matrices (n, n, M) at once.
 
     With ``V`` the float eigenvectors of the centre's midpoints, ``T = VᵀCV + Σ_n (VᵀG_nV) steps_n``
     met with ``VᵀAV``, scaled Gershgorin discs bound the eigenvalues of T and Ostrowski's
@@ -1030,11 +1030,11 @@ def eig_bounds_mv_many(
     Parameters
     ----------
     box : (mid, rad)
-        Ball matrices ``A`` (3, 3, M) holding the matrices bounded.
+        Ball matrices ``A`` (n, n, M) holding the matrices bounded.
     centre : (mid, rad)
-        ``C`` (3, 3, M) of the mean-value set ``C + Σ_n G_n steps_n``.
+        ``C`` (n, n, M) of the mean-value set ``C + Σ_n G_n steps_n``.
     slopes : sequence of (mid, rad)
-        ``G_n``, each (3, 3, M).
+        ``G_n``, each (n, n, M).
     steps : sequence of (float, float)
         ``steps_n`` as (midpoint, radius), the same for every matrix.
 
@@ -1044,14 +1044,14 @@ def eig_bounds_mv_many(
         ``(lo, hi)`` (M,): ``lo ≤ λ_min``, ``λ_max ≤ hi`` for every symmetric matrix in both sets.
     """
     Cm, Cr = centre
-    M = Cm.shape[2]
+    n, M = Cm.shape[0], Cm.shape[2]
     S = 0.5 * (Cm + Cm.transpose(1, 0, 2))  # any symmetric float matrix serves (a guide)
-    finite = np.all(np.isfinite(S).reshape(9, M), axis=0) & _in_range(Cm, Cr, box[0], box[1])
+    finite = np.all(np.isfinite(S).reshape(-1, M), axis=0) & _in_range(Cm, Cr, box[0], box[1])
     for g in slopes:
         finite &= _in_range(g[0], g[1])
     S = np.where(finite[None, None, :], S, 0.0)
     _w, Vn = np.linalg.eigh(np.moveaxis(S, -1, 0))
-    V = np.moveaxis(Vn, 0, -1)  # (3, 3, M), exact floats
+    V = np.moveaxis(Vn, 0, -1)  # (n, n, M), exact floats
     Xm = np.stack([Cm, box[0]] + [g[0] for g in slopes], axis=2)
     Xr = np.stack([Cr, box[1]] + [g[1] for g in slopes], axis=2)
     Pm, Pr = _congruence(V, Xm, Xr)
@@ -1072,10 +1072,10 @@ def eig_bounds_mv_many(
     Tm, Tr = np.where(meet, mid, Tm), np.where(meet, rad, Tr)
     # η ≥ ‖VᵀV − I‖_F: |fl(VᵀV) − VᵀV| ≤ G |Vᵀ||V|, the subtraction of I stepped outwards
     Em = _mm(V.transpose(1, 0, 2), V)
-    Ea = _up(_upn(np.abs(Em - np.eye(3)[:, :, None])) + G * _mm(np.abs(V).transpose(1, 0, 2), np.abs(V)))
+    Ea = _up(_upn(np.abs(Em - np.eye(n)[:, :, None])) + G * _mm(np.abs(V).transpose(1, 0, 2), np.abs(V)))
     eta = _upn(np.sqrt(_up(np.sum(Ea * Ea, axis=(0, 1)))))
     lo_t, hi_t = _gershgorin_many(Tm, Tr)
-    ok = finite & (eta < 0.5) & np.all(np.isfinite(Tr).reshape(9, M), axis=0)
+    ok = finite & (eta < 0.5) & np.all(np.isfinite(Tr).reshape(-1, M), axis=0)
     eta = np.where(ok, eta, 0.0)
     p1, m1 = _upn(1.0 + eta), _dn(1.0 - eta)
     lo = np.where(lo_t > 0, _dn(lo_t / p1), _dn(lo_t / m1))
@@ -1183,7 +1183,7 @@ def sigma_min_lb_many(
 
 
 def weyl_bounds_many(Am: np.ndarray, Ar: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Weyl's bounds ``λ(S) ∓ ‖R‖₂`` for every symmetric matrix in the balls ``(Am, Ar)`` (3, 3, M).
+    """Weyl's bounds ``λ(S) ∓ ‖R‖₂`` for every symmetric matrix in the balls ``(Am, Ar)`` (n, n, M).
 
     ``S`` is the float symmetric part of the midpoints and ``R_ij ≥ |A'_ij − S_ij|`` for every
     symmetric member (each of the entries ``(i, j)``, ``(j, i)`` holds ``A'_ij``);
@@ -1193,7 +1193,7 @@ def weyl_bounds_many(Am: np.ndarray, Ar: np.ndarray) -> tuple[np.ndarray, np.nda
 
     Parameters
     ----------
-    Am, Ar : ndarray (3, 3, M)
+    Am, Ar : ndarray (n, n, M)
         Midpoints and radii.
 
     Returns
@@ -1402,4 +1402,119 @@ def phi_covering_many(
         cells = np.concatenate([np.stack([f, a0, a1, b0, b1], axis=1)
                                 for a0, a1 in ((u0, um), (um, u1)) for b0, b1 in ((v0, vm), (vm, v1))])
         bidx = np.concatenate([sb] * 4)
+    return result
+
+
+# --------------------------------------------------------------------------- the covering in m dimensions
+def _cube_cell_bounds(face: np.ndarray, lo: np.ndarray, hi: np.ndarray, bidx: np.ndarray,
+                      Dm: np.ndarray, Dr: np.ndarray) -> np.ndarray:
+    """Upper bounds of ``‖Σ c_i D_i‖ / (‖c‖ cos δ)`` over cells of the faces ``x_f = 1`` of the cube.
+
+    ``face`` (M,), ``lo, hi`` (M, m − 1): the cell's ranges of the other coordinates (dyadic,
+    from bisections of ``[−1, 1]``); ``c`` the cell's centre (exact); ``Dm, Dr`` (m, n, n, B)
+    the balls of ``D_i`` of each box, ``bidx`` (M,) the box of each cell.
+    """
+    M = len(face)
+    m = Dm.shape[0]
+    uc = 0.5 * (lo + hi)  # dyadic: exact
+    c = np.empty((M, m))
+    rows = np.arange(M)
+    others = np.array([[j for j in range(m) if j != f] for f in range(m)])  # (m, m − 1)
+    c[rows[:, None], others[face]] = uc
+    c[rows, face] = 1.0
+    Am, Ar = _combine_per(c.T, Dm[..., bidx], Dr[..., bidx])
+    elo, ehi = weyl_bounds_many(Am, Ar)
+    norm = np.maximum(ehi, -elo)
+    # ‖c‖² ≥ 1 (the face's coordinate), the half-diagonal hd of the cell; for e in the cell's
+    # cone, the triangle (0, c, e) gives sin∠(c, e) ≤ |e − c|/‖c‖ ≤ hd/‖c‖, and c·e ≥ 1 > 0
+    # (each coordinate's cell lies on one side of 0 or is centred at 0), so
+    # cos∠ ≥ √(1 − hd²/‖c‖²).
+    c2 = np.ones(M)
+    for j in range(m - 1):
+        c2 = _dn(c2 + _dn(uc[:, j] * uc[:, j]))
+    w = 0.5 * (hi - lo)  # exact
+    hd2 = np.zeros(M)
+    for j in range(m - 1):
+        hd2 = _upn(hd2 + _upn(w[:, j] * w[:, j]))
+    x = _upn(hd2 / c2)
+    cos_delta = np.where(x < 1.0, _dn(np.sqrt(np.maximum(_dn(1.0 - x), 0.0))), 0.0)
+    den = _dn(_dn(np.sqrt(c2)) * cos_delta)
+    out = np.where(den > 0, _upn(norm / np.where(den > 0, den, 1.0)), np.inf)
+    return np.where(np.isfinite(out), out, np.inf)
+
+
+def phi_covering_nd(Dm: np.ndarray, Dr: np.ndarray, targets: np.ndarray, max_cells: int) -> np.ndarray:
+    r"""Upper bounds of ``φ = max_{‖e‖=1} ‖Σ_i e_i D_i‖`` for ball tensors of any dimension m, by a
+    covering of the sphere ``S^{m−1}``, B boxes at once.
+
+    The argument of the 3-joint covering (:mod:`lyapforce.plant.proof`, step 3) holds in any
+    dimension: for each member ``D'`` of the balls, let ``v*`` be a unit vector with
+    ``|v*ᵀ(Σ e*_i D'_i)v*| = φ(D')`` and ``w_i = v*ᵀ D'_i v*``; then ``e* = ±w/‖w‖`` and, for a
+    direction ``c`` with ``∠(c, ±e*) ≤ δ``,
+    ``‖Σ ĉ_i D'_i‖ ≥ |ĉ·w| = φ(D') cos∠(ĉ, e*) ≥ φ(D') cos δ``. The cells are boxes on the m
+    faces ``x_f = +1`` of the cube ``[−1, 1]^m`` (the faces ``x_f = −1`` give the same norms),
+    which cover every direction up to sign, so
+
+    .. math:: φ \le \max_C \frac{\lVert Σ_i c_i D_i \rVert}{\lVert c \rVert \cos δ_C},
+
+    a bound of second order in the cell size. Each cell's norm is bounded by Weyl's
+    inequality (:func:`weyl_bounds_many`) on the ball ``Σ c_i D_i``; ``cos δ_C`` is bounded
+    below from the cell's half-diagonal (:func:`_cube_cell_bounds`). Cells whose bound exceeds
+    their box's target are bisected across their longest side, in rounds; a box stops when
+    every cell meets its target, when about ``max_cells`` cells have been evaluated, or when
+    the cells left cannot all be split within that budget. The value returned is the maximum
+    over a covering at every stage, so it is a valid bound either way (only looser).
+
+    Parameters
+    ----------
+    Dm, Dr : ndarray (m, n, n, B)
+        Midpoints and radii of ``D_i`` (first axis i) over each box.
+    targets : ndarray (B,)
+        Each box's target.
+    max_cells : int
+        Cells evaluated per box at most (about).
+
+    Returns
+    -------
+    ndarray (B,)
+        The bounds (``inf`` where a cell could not be bounded).
+    """
+    m, nb = Dm.shape[0], Dm.shape[-1]
+    targets = np.asarray(targets, dtype=float)
+    face = np.tile(np.arange(m), nb)
+    bidx = np.repeat(np.arange(nb), m)
+    lo = -np.ones((len(face), m - 1))
+    hi = np.ones((len(face), m - 1))
+    done_max = np.full(nb, -np.inf)
+    count = np.zeros(nb, dtype=int)
+    result = np.full(nb, np.inf)
+    while len(face):
+        b = _cube_cell_bounds(face, lo, hi, bidx, Dm, Dr)
+        np.add.at(count, bidx, 1)
+        worst = done_max.copy()
+        np.maximum.at(worst, bidx, b)
+        bad = b > targets[bidx]
+        nbad = np.zeros(nb, dtype=int)
+        np.add.at(nbad, bidx, bad.astype(int))
+        active = np.zeros(nb, dtype=bool)
+        active[bidx] = True
+        finish = active & ((worst <= targets) | (count >= max_cells) | (2 * nbad > max_cells - count))
+        result[finish] = worst[finish]
+        go = active & ~finish
+        good_max = np.full(nb, -np.inf)
+        sel = ~bad & go[bidx]
+        np.maximum.at(good_max, bidx[sel], b[sel])
+        done_max = np.maximum(done_max, good_max)
+        split = bad & go[bidx]
+        lo_s, hi_s = lo[split], hi[split]
+        k = np.argmax(hi_s - lo_s, axis=1)
+        rows = np.arange(len(k))
+        mid = 0.5 * (lo_s[rows, k] + hi_s[rows, k])  # dyadic: exact
+        hi1, lo2 = hi_s.copy(), lo_s.copy()
+        hi1[rows, k] = mid
+        lo2[rows, k] = mid
+        face = np.concatenate([face[split], face[split]])
+        bidx = np.concatenate([bidx[split], bidx[split]])
+        lo = np.concatenate([lo_s, lo2])
+        hi = np.concatenate([hi1, hi_s])
     return result

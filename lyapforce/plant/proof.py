@@ -1376,13 +1376,14 @@ def _bound_box_rest(s: _Search, b: _Box) -> bool:
         (att.sigma - b.sigma) / att.sigma,
     ) > tol:
         return True
-    if len(enc.D) != 3:
-        # the covering of the sphere (_phi_ub) is written for S²: for m = 6 the Frobenius
-        # bound above is the one used
-        return True
     guide = _attain_phi(s, b)
     if not math.isfinite(guide):
         guide = _phi_mid(enc.D)
+    if len(enc.D) != 3:
+        # m = 6: the covering of S⁵ (mrforms.phi_covering_nd) on the balls of D, when it
+        # can pay off (_phi_cover_nd)
+        b.phi = min(b.phi, _phi_cover_nd(enc.D, target, guide, b.phi_dir))
+        return True
     if isinstance(enc.pencil, _LazyPencil):
         # the covering of the batch's boxes together (_phi_covers); the same pre-check as _phi_ub:
         # when φ of the centre plus half the radius already exceeds the target, it cannot pay off
@@ -1391,6 +1392,32 @@ def _bound_box_rest(s: _Search, b: _Box) -> bool:
         return True
     b.phi = min(b.phi, _phi_ub(enc.D, target, guide, enc.D_mv, batched=s.batch > 1))
     return True
+
+
+#: Sphere cells evaluated at most per box for Φ in six dimensions (:func:`_phi_cover_nd`).
+PHI_CELLS_ND = 1024
+
+
+def _phi_cover_nd(D: Sequence[arb_mat], target: float, guide: float, direction: np.ndarray | None) -> float:
+    """Upper bound of ``φ`` over the ball tensor ``D`` (m ≠ 3) by the covering of the sphere
+    (:func:`lyapforce.plant.mrforms.phi_covering_nd`), or ``inf`` when it cannot pay off.
+
+    A cell's bound is at least its centre's norm plus the radius Weyl's inequality adds
+    there, so when ``guide`` (φ at the box centre) plus ``‖Σ |e*_i| rad D_i‖₂`` at the centre's
+    maximising direction ``e*`` (a guide, not a bound; the norm as in
+    :func:`lyapforce.plant.mrforms.weyl_bounds_many`) exceeds ``target``, the box has to be
+    split anyway and the covering is skipped (this only saves time)."""
+    mr = [mrforms.mr_of(d) for d in D]
+    Dm = np.array([a for a, _ in mr])[..., None]
+    Dr = np.array([r for _, r in mr])[..., None]
+    if direction is not None and np.all(np.isfinite(direction)):
+        R = np.einsum("i,iab->ab", np.abs(direction), Dr[..., 0])
+        spread = min(float(np.linalg.norm(R)), float(R.sum(axis=1).max()))  # as weyl_bounds_many
+    else:
+        spread = 0.5 * float(np.sqrt(np.sum(Dr * Dr)))
+    if not guide + spread <= target:
+        return math.inf
+    return float(mrforms.phi_covering_nd(Dm, Dr, np.array([target]), PHI_CELLS_ND)[0])
 
 
 def _phi_covers(s: _Search) -> None:

@@ -775,8 +775,8 @@ def proven_pose_bounds(
        singular, or where ``cos |φ| > COS_THETA_MIN`` is not proved, is split.
     3. **Eigenvalues and norms**: λ(B) by :func:`lyapforce.plant.intervals._eig_bounds_mv`, σ_min(J_x)
        by :func:`lyapforce.plant.intervals._sigma_min_lb_mv`, and ``φ ≤ ‖[vec D_1 … vec D_6]‖₂``
-       (the Frobenius bound; the sphere covering of the 3-joint proof is not used for S⁵), Φ =
-       e_max φ. The branch and bound, stopping rule and partial results are
+       (the Frobenius bound) and, where that is not enough, the 3-joint proof's covering of the
+       sphere carried to S⁵ (:func:`lyapforce.plant.mrforms.phi_covering_nd`), Φ = e_max φ. The branch and bound, stopping rule and partial results are
        :func:`lyapforce.plant.proof._branch_and_bound`'s.
 
     ``branch = "worst"`` proves every branch the sampled estimate keeps (those the IK finds at
@@ -856,7 +856,8 @@ def proven_pose_bounds(
         return (f"6-DOF: pose box {_pose_text(box)}; σ_min(J) is σ_min(J_x) (m/rad); the branch's image is "
                 f"proved to lie in the initial joint box as in the 3-joint proof (its twelve faces map outside "
                 f"the pose box, {plant.face_pieces} face pieces checked); Φ is bounded by the Frobenius norm "
-                "of ∂B/∂x (no covering of the sphere of directions e in six dimensions)")
+                "of ∂B/∂x and, where that is not enough, by a covering of the sphere of directions e in six "
+                "dimensions")
 
     try:
         leaves = _branch_and_bound(s, opts.max_boxes, float(opts.time_limit))
