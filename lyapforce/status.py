@@ -17,6 +17,7 @@ __all__ = [
     "Scenario",
     "Engine",
     "ErrorKind",
+    "solver_status_text",
 
     "Described",
     "BoundsKind",
@@ -39,6 +40,26 @@ __all__ = [
     "SIMULATED",
     "ENVELOPE_ISOTROPIC",
 ]
+
+
+#: Words for the conic solvers' status codes (cvxpy's names, which Clarabel's are mapped to), for
+#: text output and messages; JSON documents keep the codes.
+SOLVER_STATUS_TEXT = {
+    "optimal": "solved",
+    "optimal_inaccurate": "solved to reduced accuracy",
+    "infeasible": "proved infeasible",
+    "infeasible_inaccurate": "infeasible to reduced accuracy",
+    "unbounded": "unbounded",
+    "unbounded_inaccurate": "unbounded to reduced accuracy",
+    "user_limit": "stopped at its iteration or time limit",
+    "solver_error": "failed inside the solver",
+}
+
+
+def solver_status_text(status: str) -> str:
+    """Words for a solver status code (``"user_limit"`` → "stopped at its iteration or time
+    limit"); an unknown code is returned as given, quoted."""
+    return SOLVER_STATUS_TEXT.get(status, repr(status))
 
 
 #: The sampled estimate's hint to prove the bounds (3-coordinate problems) …

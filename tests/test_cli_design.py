@@ -169,7 +169,7 @@ def test_tune_default_problem_text():
     # the default problem's bounds are sampled from the robot: the output must say the
     # certificate rests on that estimate
     assert "bounds (sampled estimate)" in res.stdout
-    assert "NOTE: these bounds are a sampled estimate" in res.stdout and "statuses:" in res.stdout
+    assert "NOTE: these bounds are a sampled estimate" in res.stdout and "solves:" in res.stdout
 
 
 def test_tune_infeasible_problem_exits_one(tmp_path):
@@ -203,7 +203,7 @@ def test_repair_with_problem_file_text():
     res = run(["repair", POINT, *BAD, "--robustness", "1.2"])
     assert res.exit_code == 0, res.output
     assert "NOT certified" in res.stdout and "distance (l1" in res.stdout
-    assert "statuses: " in res.stdout and "optimal x" in res.stdout
+    assert "solves: " in res.stdout and "solved x" in res.stdout and "optimal" not in res.stdout
 
 
 @pytest.mark.parametrize(

@@ -187,7 +187,7 @@ def test_repair_of_certified_gains_says_no_solver_was_needed():
                                    "--lambda-max", "31.6", "--phi", "16.7"])
     assert res.exit_code == 0, res.output
     assert "solver: none needed (no SDP solved" in res.output
-    assert "last status ," not in res.output and "0 SDPs" not in res.output
+    assert ", the last ," not in res.output and "0 SDPs" not in res.output
 
 
 def test_a_report_folder_with_other_files_is_refused_unless_overwrite(tmp_path, monkeypatch) -> None:

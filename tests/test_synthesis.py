@@ -29,6 +29,7 @@ from lyapforce.derivation.symbolic import derive
 from lyapforce.gains import _conic as conic
 from lyapforce.gains import synthesis as syn
 from lyapforce.tolerances import SYNTHESIS_BISECTION_RTOL, SYNTHESIS_LMI_MARGIN
+from lyapforce.status import solver_status_text
 
 EXAMPLES = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples"
 
@@ -393,7 +394,8 @@ def test_iteration_limit_is_a_solver_error_not_infeasibility(point_mass, opts):
                 r = call()
             except SolverError as e:
                 assert not isinstance(e, InfeasibleError), str(e)
-                assert "user_limit" in str(e)
+                # the status in words, not the solver's code
+                assert solver_status_text("user_limit") in str(e) and "user_limit" not in str(e)
                 continue
         assert opts["max_iter"] > 2
         assert r.check.certified and r.inaccurate
@@ -405,9 +407,10 @@ def test_iteration_limit_is_a_solver_error_not_infeasibility(point_mass, opts):
 def test_unproved_infeasibility_is_not_an_infeasible_error(point_mass, monkeypatch, status):
     p = point_mass
     _fake_status(monkeypatch, lambda sdp, st, n: status)
-    with pytest.raises(SolverError, match=status) as ei:
+    with pytest.raises(SolverError, match=solver_status_text(status)) as ei:
         syn.tune(p.bounds, p.limits, stiffness=p.environment, design=p.design)
     assert not isinstance(ei.value, InfeasibleError)
+    assert status not in str(ei.value)
 
 
 def test_inaccurate_solve_in_the_bisection_flags_the_result(point_mass, monkeypatch):

@@ -46,7 +46,7 @@ from lyapforce.spec import (
     positive_number,
     to_dict,
 )
-from lyapforce.status import BoundsKind, ErrorKind
+from lyapforce.status import BoundsKind, ErrorKind, solver_status_text
 
 __all__ = [
     "guarded", "emit_json", "fail", "json_requested", "load_problem_arg", "output_path", "USAGE_ERROR", "INTERRUPTED",
@@ -920,12 +920,13 @@ def solver_lines(stats: Any, inaccurate: bool, what: str) -> list[str]:
         return [f"solver: none needed (no SDP solved; wall {stats.wall_time:.3g} s)"] + [
             f"  note: {n}" for n in stats.notes]
     lines = [
-        f"solver: {stats.solver}, last status {stats.status}, {stats.solves} SDPs"
+        f"solver: {stats.solver}, {stats.solves} SDPs"
         + (f" ({stats.inaccurate} inaccurate)" if stats.inaccurate else "")
+        + f", the last {solver_status_text(stats.status)}"
         + f", solver time {stats.solver_time:.3g} s, wall {stats.wall_time:.3g} s",
     ]
     if stats.status_counts:
-        lines.append("statuses: " + ", ".join(f"{k} x{v}" for k, v in stats.status_counts.items()))
+        lines.append("solves: " + ", ".join(f"{solver_status_text(k)} x{v}" for k, v in stats.status_counts.items()))
     if inaccurate:
         lines.append(f"WARNING: the {what} rests on inaccurate or unresolved solves (it is still certified):")
     return lines + [f"  note: {n}" for n in stats.notes]

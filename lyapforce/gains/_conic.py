@@ -37,6 +37,7 @@ from lyapforce.errors import (
     SpecError,
 )
 from lyapforce.spec import GainLimits, PlantBounds
+from lyapforce.status import solver_status_text
 from lyapforce.tolerances import (
     SOLVER_FEAS_TOL,
     SYNTHESIS_LMI_MARGIN,
@@ -512,9 +513,9 @@ class SolveCounter:
     def all_notes(self) -> tuple[str, ...]:
         out = list(self.notes)
         if self.used_inaccurate:
-            out.append(f"{self.used_inaccurate} solve(s) whose outcome was used returned an *_inaccurate status")
+            out.append(f"{self.used_inaccurate} solve(s) whose outcome was used were inaccurate (solved to reduced accuracy)")
         if self.unresolved:
-            what = ", ".join(f"{k} x{v}" for k, v in sorted(self.unresolved.items()))
+            what = ", ".join(f"{solver_status_text(k)} x{v}" for k, v in sorted(self.unresolved.items()))
             out.append(
                 f"bisection/sweep steps that ended with neither a solution nor a proof of infeasibility "
                 f"({what}) were treated as 'no certified design there' (conservative: the result is "
@@ -583,7 +584,7 @@ def status_ok(status: str, cnt: SolveCounter, what: str, *, strict: bool = True)
         cnt.unresolved[status] = cnt.unresolved.get(status, 0) + 1
         return False
     raise SolverError(
-        f"{cnt.solver} stopped with status {status!r} while {what}: that is neither a solution "
+        f"{cnt.solver} {solver_status_text(status)} while {what}: that is neither a solution "
         "nor a proof of infeasibility. Allow more iterations or looser tolerances "
         "(solver_options), or try the other solver."
     )
@@ -594,15 +595,15 @@ def inaccurate_hint(cnt: SolveCounter) -> str:
     if not cnt.used_inaccurate:
         return ""
     return (
-        f" ({cnt.used_inaccurate} of the {cnt.solves} solves behind it returned an *_inaccurate "
-        "status: tighten the solver tolerances or allow more iterations.)"
+        f" ({cnt.used_inaccurate} of the {cnt.solves} solves behind it were inaccurate "
+        "(solved to reduced accuracy): tighten the solver tolerances or allow more iterations.)"
     )
 
 
 def infeasible_or_raise(cnt: SolveCounter, diagnose: Callable[[], InfeasibleError]) -> SolverError:
     """The InfeasibleError of ``diagnose`` only when the decisive solve *proved* infeasibility."""
     if cnt.unresolved:
-        what = ", ".join(f"{k} x{v}" for k, v in sorted(cnt.unresolved.items()))
+        what = ", ".join(f"{solver_status_text(k)} x{v}" for k, v in sorted(cnt.unresolved.items()))
         return SolverError(
             f"{cnt.solver} found no design, but some solves ended with neither a solution nor a "
             f"proof of infeasibility ({what}), so no limit is blamed. Allow more iterations or "
@@ -610,7 +611,7 @@ def infeasible_or_raise(cnt: SolveCounter, diagnose: Callable[[], InfeasibleErro
         )
     if cnt.last_used_status != "infeasible":
         return SolverError(
-            f"{cnt.solver} returned {cnt.last_used_status!r} for the least demanding design the limits "
+            f"{cnt.solver} answered \"{solver_status_text(cnt.last_used_status)}\" for the least demanding design the limits "
             "allow: infeasibility is not proved to the requested accuracy, so no limit is blamed. "
             "Tighten the solver tolerances (solver_options) or try the other solver."
         )

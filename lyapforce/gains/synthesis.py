@@ -74,6 +74,7 @@ from lyapforce.gains._conic import (
     status_ok,
 )
 from lyapforce.spec import MAGNITUDE_MAX, DesignSpec, GainLimits, Gains, PlantBounds, Range
+from lyapforce.status import solver_status_text
 from lyapforce.tolerances import (
     SYNTHESIS_ACTIVE_LIMIT_RTOL,
     SYNTHESIS_BISECTION_RTOL,
@@ -771,14 +772,14 @@ def tune(
         # stage (iii) failed (e.g. the margin constraint is infeasible to the solver's accuracy):
         # return the stage-(ii) gains, and say so
         note = (
-            f"stage (iii) (smallest k_F at the margin) failed with status {sol.status!r}; the "
+            f"stage (iii) (smallest k_F at the margin) failed (the solver {solver_status_text(sol.status)}); the "
             "stage-(ii) gains (largest margin, k_F not minimised) are returned"
         )
         cnt.notes.append(note)
         warnings.warn(note + ".", SolverInaccurateWarning, stacklevel=2)
         sol = _conic.solve_sdp(sdp_at(rho_best), cnt)
         if not status_ok(sol.status, cnt, f"re-solving stage (ii) at ρ = {rho_best:.6g} 1/s"):
-            raise SolverError(f"{solver} failed at the chosen ρ = {rho_best:g} 1/s (status {sol.status}).")
+            raise SolverError(f"{solver} failed at the chosen ρ = {rho_best:g} 1/s ({solver_status_text(sol.status)}).")
     cnt.last_status = sol.status
     inaccurate = cnt.inaccurate_result
     gains = _gains_from(sol.gains(d), limits)
@@ -980,7 +981,7 @@ def repair(
         raise infeasible_or_raise(cnt, diagnose)
     sol = solve_at(rho_best)
     if not status_ok(sol.status, cnt, f"minimising the distance at the chosen ρ = {rho_best:.6g} 1/s"):
-        raise SolverError(f"{solver} found no repair at the chosen ρ = {rho_best:g} 1/s (status {sol.status}).")
+        raise SolverError(f"{solver} found no repair at the chosen ρ = {rho_best:g} 1/s ({solver_status_text(sol.status)}).")
     inaccurate = cnt.inaccurate_result
     g_solver = _gains_from(sol.gains(d), limits)
     # A gain the solver moved by less than SYNTHESIS_ACTIVE_LIMIT_RTOL keeps its given value,
