@@ -75,3 +75,24 @@ def test_an_unknown_command_is_one_line_and_exit_2() -> None:
     r = CliRunner().invoke(app, ["nosuch"])
     assert r.exit_code == 2
     assert "no such command 'nosuch'" in r.output
+
+
+# --------------------------------------------------------------------------- -q on every command
+def test_every_command_takes_quiet_and_validate_q_prints_nothing_when_valid(tmp_path):
+    """``-q``/``--quiet`` is accepted by every command (its help lists it); ``validate -q``
+    prints nothing for a valid file (exit 0) and still names the field of a bad one (exit 2);
+    ``derive --rebuild -q`` drops its stderr note."""
+    r = CliRunner()
+    names = list(COMMANDS)
+    assert {"derive", "validate", "check", "tune", "bounds", "export"} <= set(names)
+    for name in names:
+        h = r.invoke(app, [name, "--help"])
+        assert h.exit_code == 0 and "--quiet" in h.stdout, name
+    ok = r.invoke(app, ["validate", "-q", "examples/ur5_6dof.toml"])
+    assert ok.exit_code == 0 and ok.stdout == "" and ok.stderr == ""
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[workspace]\nlength_scale = -1.0\n', encoding="utf-8")
+    res = r.invoke(app, ["validate", "-q", str(bad)])
+    assert res.exit_code == 2 and "length_scale" in res.stderr and res.stdout == ""
+    d = r.invoke(app, ["derive", "--json", "--rebuild", "-q"])
+    assert d.exit_code == 0 and d.stderr == "" and json.loads(d.stdout)["source"] == "derived"

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import typer
 
-from lyapforce.cli._common import emit_json, fail, guarded
+from lyapforce.cli._common import QuietFlag, emit_json, fail, guarded
 from lyapforce.presentation.format import prose
 
 if TYPE_CHECKING:  # sympy is imported only when the derivation runs in this process
@@ -156,6 +156,7 @@ def derive_command(
         False, "--rebuild", help="Run the sympy derivation again (about 2 s) instead of using the results "
         "shipped with lyapforce; says on stderr whether the shipped results equal it."
     ),
+    quiet: QuietFlag = False,
 ) -> None:
     """Rebuild the paper's proof symbolically and print the errata table (printed vs derived)."""
     if latex and json_out:
@@ -164,7 +165,7 @@ def derive_command(
     from lyapforce.derivation.results import derivation_report
 
     report = derivation_report(rebuild=rebuild)
-    if rebuild:
+    if rebuild and not quiet:
         typer.echo(_shipped_verdict(shipped_status()), err=True)
     if json_out:
         emit_json(report["document"])

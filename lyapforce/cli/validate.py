@@ -24,6 +24,10 @@ def validate_command(
     ),
     as_json: bool = typer.Option(False, "--json", help="Print the problem as read (defaults filled in) as JSON."),
     schema: bool = typer.Option(False, "--schema", help="Print the JSON Schema of problem files and exit."),
+    quiet: bool = typer.Option(
+        False, "--quiet", "-q", help="Print nothing when the file is valid (the exit code says it: 0, or 2 with "
+        "the error on stderr)."
+    ),
 ) -> None:
     """Check a problem file (types, keys, values) without running anything; exit 2 naming the field."""
     if schema:
@@ -32,7 +36,7 @@ def validate_command(
     prob = load_problem_arg(problem)
     if as_json:
         emit_json(prob, with_warnings=False)
-    else:
+    elif not quiet:
         typer.echo(f"{'the built-in default' if problem is None else str(problem)}: a valid problem ({prob.name}).")
         if prob.six_dof:  # the coordinates every 6-DOF output states, from the problem alone
             typer.echo(_six_dof_line(prob))
