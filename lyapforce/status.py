@@ -595,3 +595,5 @@ class ErrorKind(Described):
     NUMERICAL = ("numerical", "the computation broke down numerically: inputs far outside physical "
                               "magnitudes (exit code 1)")
     INCOMPLETE = ("incomplete", "a budget ran out before the answer was complete (exit code 3)")
+    INTERRUPTED = ("interrupted", "stopped by Ctrl-C (exit code 130) or by SIGTERM (exit code 143) before "
+                                  "the answer; nothing partial is reported")

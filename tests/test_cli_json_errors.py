@@ -89,7 +89,7 @@ def test_a_bad_field_is_a_json_error_naming_it_and_its_file(command: str, bad_fi
 
 #: A bad flag value of each command: (arguments, kind, field).
 BAD_FLAGS = {
-    "validate": (["validate", str(POINT), "--quiet"], "usage", "--quiet"),
+    "validate": (["validate", str(POINT), "--quiet=yes"], "usage", "--quiet"),
     "derive": (["derive", "--latex=yes"], "usage", "--latex"),
     "bounds": (["bounds", "--robot", "point", "--dof", "5"], "input", "--dof"),
     "bounds-parse": (["bounds", "--samples", "abc"], "usage", "--samples"),
@@ -205,3 +205,21 @@ def test_the_schemas_refuse_a_malformed_error_document() -> None:
                 {k: v for k, v in good.items() if k != "warnings"}):
         with pytest.raises(jsonschema.ValidationError):
             jsonschema.validate(bad, schema, cls=jsonschema.Draft202012Validator)
+
+
+def test_ctrl_c_with_json_prints_the_interrupted_document(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A Ctrl-C during ``check --json`` (raised inside the library's check): exit 130, the one
+    ``error: interrupted.`` line on stderr, and on stdout the error document of kind
+    ``interrupted``, valid against the command's schema; without ``--json`` stdout stays empty."""
+    import lyapforce.analysis.conditions as cond
+
+    def interrupted(*_a: object, **_k: object) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cond, "check", interrupted)
+    args = ["check", *GAINS, "--lambda-max", "31.6", "--phi", "16.7", "--k-min", "1e3", "--k-max", "1e4"]
+    doc = _error_doc(args, "check", code=130)
+    assert doc["error"]["kind"] == str(ErrorKind.INTERRUPTED) == "interrupted"
+    assert doc["error"]["message"] == "interrupted." and doc["error"]["field"] is None
+    r = runner.invoke(app, args)
+    assert r.exit_code == 130 and r.stdout == "" and r.stderr == "error: interrupted.\n"

@@ -204,16 +204,25 @@ def _silence_stdout() -> None:
         pass
 
 
-def _ending_on_interrupt() -> int:
-    """Print the one line of an interrupt (Ctrl-C) or a SIGTERM; the exit code to end with."""
+def _ending_on_interrupt(run: _Run | None = None) -> int:
+    """Print the one line of an interrupt (Ctrl-C) or a SIGTERM; the exit code to end with.
+
+    With ``--json`` (and no document of the command's own out yet), stdout gets the error
+    document too, kind ``interrupted``, so that a script reading stdout is told why it is empty.
+    """
     if _codes.IGNORE_SIGINT_WHEN_ENDING and threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     _codes.interrupt_reported = True
     if _interrupt.terminated():
-        typer.echo("error: terminated.", err=True)
-        return TERMINATED
-    typer.echo("error: interrupted.", err=True)
-    return INTERRUPTED
+        message, code = "terminated.", TERMINATED
+    else:
+        message, code = "interrupted.", INTERRUPTED
+    typer.echo(f"error: {message}", err=True)
+    if json_requested() and not (run is not None and run.json_printed):
+        write_error_document(error_document(
+            message, code, kind=ErrorKind.INTERRUPTED,
+            warnings=_warning_texts(run.caught) if run is not None and run.caught is not None else []))
+    return code
 
 
 #: The problem field each command-line flag sets, by the flag's parameter name: an error in
@@ -332,7 +341,7 @@ def guarded(fn: F) -> F:
                     _RUNS.pop()
                 _print_warnings(run.caught)
         except KeyboardInterrupt:  # Terminated (SIGTERM) included: exit 143
-            raise typer.Exit(_ending_on_interrupt()) from None
+            raise typer.Exit(_ending_on_interrupt(run)) from None
         except BrokenPipeError:
             _silence_stdout()
             raise typer.Exit(BROKEN_PIPE) from None
@@ -356,7 +365,7 @@ def guarded(fn: F) -> F:
         except Exception as exc:  # a Ctrl-C wrapped by a library (numba: SystemError from it)
             if not interrupted(exc):
                 raise
-            raise typer.Exit(_ending_on_interrupt()) from None
+            raise typer.Exit(_ending_on_interrupt(run)) from None
 
     return wrapper  # type: ignore[return-value]
 

@@ -376,7 +376,8 @@ def error_schema() -> dict[str, Any]:
                                         "written; null when none"),
     })
     doc = obj({"error": dict(error, additionalProperties=False),
-               "exit_code": {"enum": [1, 2, 3], "description": "the command's exit code"},
+               "exit_code": {"enum": [1, 2, 3, 130, 143],
+                             "description": "the command's exit code (130: Ctrl-C, 143: SIGTERM)"},
                "warnings": _STRINGS})
     return dict(doc, additionalProperties=False)
 
