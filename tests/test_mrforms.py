@@ -679,3 +679,124 @@ def test_covering_of_a_6dof_box_beats_the_frobenius_bound_and_holds_at_points():
     assert guide <= got <= 1.15 * guide < fro
     # a target the covering cannot reach from these balls: skipped (inf), the box is split instead
     assert proof._phi_cover_nd(list(enc.D), 0.9 * guide, guide, None) == float("inf")
+
+
+# --------------------------------------------------------------------------- forms in six variables
+def _form_at_n(X: mf.BForm, n: int, dq: list[F]) -> np.ndarray:
+    """The exact polynomial part of box ``n``'s form at ``dq`` (any number of variables)."""
+    t = X.ctx.t
+    mono = [F(1)] + list(dq) + [dq[k] * dq[m] for k, m in t.pairs]
+    r, c = X.shape
+    return np.array([[sum((F(X.m[i, j, q, n]) * mono[q] for q in range(t.ncoef)), F(0)) for j in range(c)]
+                     for i in range(r)], dtype=object)
+
+
+def _members_n(X: mf.BForm, n: int, dq: list[F], rng: np.random.Generator) -> np.ndarray:
+    t = rng.choice([-1, 1, 0], size=X.shape)
+    return _form_at_n(X, n, dq) + np.vectorize(F, otypes=[object])(t) * _frac(X.rr[:, :, n])
+
+
+def _assert_holds_n(Z: mf.BForm, n: int, dq: list[F], exact: np.ndarray) -> None:
+    poly = _form_at_n(Z, n, dq)
+    for i in range(Z.shape[0]):
+        for j in range(Z.shape[1]):
+            assert abs(exact[i, j] - poly[i, j]) <= F(Z.rr[i, j, n]), (i, j)
+
+
+def _inv_exact_n(A: np.ndarray) -> np.ndarray:
+    """Exact inverse of a rational matrix (Gauss-Jordan in fractions)."""
+    r = A.shape[0]
+    M = [list(A[i]) + [F(int(i == j)) for j in range(r)] for i in range(r)]
+    for c in range(r):
+        p = next(i for i in range(c, r) if M[i][c] != 0)
+        M[c], M[p] = M[p], M[c]
+        piv = M[c][c]
+        M[c] = [v / piv for v in M[c]]
+        for i in range(r):
+            if i != c and M[i][c] != 0:
+                f = M[i][c]
+                M[i] = [a - f * b for a, b in zip(M[i], M[c], strict=True)]
+    return np.array([row[r:] for row in M], dtype=object)
+
+
+def _dq_points_n(h: np.ndarray, n: int, rng: np.random.Generator, count: int) -> list[list[F]]:
+    """Corners of the box (random ones), its centre and random points, exact."""
+    nv = h.shape[0]
+    pts = [[F(0)] * nv]
+    for _ in range(count):
+        s = rng.choice([-1, 1], size=nv)
+        pts.append([F(float(h[k, n])) * int(s[k]) for k in range(nv)])
+        pts.append([F(float(v)) for v in rng.uniform(-1, 1, nv) * h[:, n]])
+    return pts
+
+
+def test_form_layout_in_six_variables():
+    """28 coefficients (1 + 6 + 21), the pairs in lexicographic order, 3-variable layout unchanged."""
+    t6, t3 = mf._tables(6), mf._tables(3)
+    assert t6.ncoef == 28 and len(t6.pairs) == 21 and t6.pairs[0] == (0, 0) and t6.pairs[-1] == (5, 5)
+    assert t3.ncoef == 10 and t3.pairs == mf.PAIRS and t3.diag == [4, 7, 9] and t3.off == [5, 6, 8]
+    # every product coefficient pair (i, j) of degree ≤ 2 appears once: 1·28 + 27·1 + 6·6
+    assert len(t6.PI) == 28 + 27 + 36
+
+
+@pytest.mark.parametrize("seed", range(2), ids=lambda s: f"seed{s}")
+def test_forms_in_six_variables_hold_exactly_at_points(seed):
+    """6 variables, 6×6 forms: sums, products (with constants, forms, entrywise), the inverse and
+    sin/cos of a variable hold the exact result of the operands' members at corners, the centre
+    and random points of each box (exact rational arithmetic; sin/cos against arb balls)."""
+    rng = np.random.default_rng(60 + seed)
+    N = 2
+    h = rng.uniform(0.001, 0.03, (6, N))
+    ctx = mf.Ctx(h)
+
+    def form(shape: tuple[int, int], scale: float = 1.0) -> mf.BForm:
+        m = rng.standard_normal(shape + (28, N)) * scale
+        m[:, :, 7:] *= 0.1
+        return mf.BForm(m, np.abs(rng.standard_normal(shape + (N,))) * 1e-5 * scale, ctx)
+
+    X, Y, s = form((6, 6)), form((6, 6)), form((1, 1))
+    A = rng.standard_normal((6, 6))
+    W = form((6, 6), 0.1)
+    W.m[:, :, 0] += np.eye(6)[:, :, None]  # well conditioned, for the inverse
+    ops = {
+        "add": (X + Y, lambda x, y, sv, w: x + y),
+        "scale": (X.scale(0.3), lambda x, y, sv, w: x * F(0.3)),
+        "const": (A @ X, lambda x, y, sv, w: _mm_exact(_frac(A), x)),
+        "matmul": (X @ Y, lambda x, y, sv, w: _mm_exact(x, y)),
+        "times": (s.times(X), lambda x, y, sv, w: sv[0, 0] * x),
+        "inv": (W.inv(), lambda x, y, sv, w: _inv_exact_n(w)),
+    }
+    for n in range(N):
+        assert ctx.ok[n]
+        for dq in _dq_points_n(h, n, rng, 3):
+            x, y, sv, w = (_members_n(Z, n, dq, rng) for Z in (X, Y, s, W))
+            for name, (Z, f) in ops.items():
+                assert ctx.ok[n], name
+                _assert_holds_n(Z, n, dq, f(x, y, sv, w))
+    qc = rng.uniform(-3.0, 3.0, (6, N))
+    q = mf.BForm.variables(qc, ctx)
+    for k in (0, 5):
+        sf, cf = q[k].sin_cos()
+        for n in range(N):
+            for dq in _dq_points_n(h, n, rng, 2):
+                xv = arb(float(qc[k, n])) + arb(dq[k].numerator) / dq[k].denominator
+                sx, cx = xv.sin_cos()
+                for fm, val in ((sf, sx), (cf, cx)):
+                    poly = float(_form_at_n(fm, n, dq)[0, 0])
+                    ball = arb(poly, abs(poly) * 2.0**-51 + float(fm.rr[0, 0, n]))
+                    assert ball.overlaps(val) and (ball - val).contains(0)
+
+
+def test_forms_in_six_variables_are_second_order():
+    """The inverse of a 6×6 form with a linear part: its remainder shrinks as h³ (halving h
+    divides it by about 8, at least by 6), so the linear and quadratic parts are exact."""
+    rng = np.random.default_rng(7)
+    base = rng.standard_normal((6, 6, 28)) * 0.2
+    base[:, :, 0] += np.eye(6)
+    base[:, :, 7:] = 0.0
+    out = []
+    for hh in (0.02, 0.01):
+        ctx = mf.Ctx(np.full((6, 1), hh))
+        Z = mf.BForm(base[..., None].copy(), np.zeros((6, 6, 1)), ctx).inv()
+        out.append(float(Z.rr.max()))
+    assert out[0] / out[1] >= 6.0, out

@@ -17,7 +17,8 @@ A :class:`BForm` over the joint boxes ``q_c + [-h, h]`` (one per batch entry) ho
     X(q) \in X_c + \sum_k L_k\, dq_k + \sum_{k \le n} P_{kn}\, dq_k dq_n + [-\rho, \rho],
 
 with the ten coefficient matrices ``X_c, L_k, P_kn`` **exact floats** (array ``m`` of shape
-``(r, c, 10, N)``, order ``c, l_0, l_1, l_2`` then :data:`PAIRS`) and a *centred* remainder
+``(r, c, 10, N)``, order ``c, l_0, l_1, l_2`` then :data:`PAIRS`; in ``n`` variables
+``1 + n + n(n+1)/2`` coefficients, :func:`_tables`) and a *centred* remainder
 of radius ``ρ`` (array ``rr``, ``(r, c, N)``), for every ``q`` in the box. Every rounding
 error made while computing a coefficient is bounded (below) and folded into ``ρ`` times the
 bound of its monomial over the box (``1``, ``h_k``, ``h_k h_n``; ``dq_k² ∈ [0, h_k²]``),
@@ -79,6 +80,7 @@ the tests compare with this one.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from functools import cache
 
 import numpy as np
@@ -102,12 +104,9 @@ G = 2.0 * (N_DOT + 1) * U
 BIG = 2.0**40
 _UPF = 1.0 + 2.0 * (K_OPS + 2) * U  # exactly representable (an even multiple of u above 1)
 _ETA = 2.0**-900
-#: The pairs (k, n), k ≤ n, of the second-order coefficients, as in :class:`~lyapforce.plant.intervals.QMat`.
+#: The pairs (k, n), k ≤ n, of the second-order coefficients, as in :class:`~lyapforce.plant.intervals.QMat`
+#: (three variables; :func:`_tables` gives them for any number).
 PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
-_PAIR_INDEX = {kn: 4 + j for j, kn in enumerate(PAIRS)}
-_DIAG = [4, 7, 9]  # coefficient indices of dq_k², k = 0, 1, 2
-_OFF = [5, 6, 8]
-_DEG = np.array([0, 1, 1, 1, 2, 2, 2, 2, 2, 2])
 
 
 def up_bound(x: np.ndarray | float) -> np.ndarray | float:
@@ -132,12 +131,33 @@ def up_bound(x: np.ndarray | float) -> np.ndarray | float:
 _up = up_bound
 
 
-def _low_pairs() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The coefficient pairs (i, j) of a product of degree ≤ 2, sorted by the output coefficient."""
+@dataclass(frozen=True)
+class _Tables:
+    """Coefficient layout of the forms in ``n`` variables: ``c``, ``l_0..l_{n-1}``, then the
+    pairs ``(k, l)``, ``k ≤ l``, in lexicographic order (``1 + n + n(n+1)/2`` coefficients)."""
+
+    n: int
+    ncoef: int
+    pairs: tuple
+    diag: list  # coefficient indices of dq_k²
+    off: list  # of dq_k dq_l, k < l
+    PI: np.ndarray  # the coefficient pairs (i, j) of a product of degree ≤ 2, by output coefficient
+    PJ: np.ndarray
+    PQ: np.ndarray
+    PSTART: np.ndarray
+
+
+@cache
+def _tables(n: int) -> _Tables:
+    """:class:`_Tables` for ``n`` variables."""
+    pairs = tuple((k, l) for k in range(n) for l in range(k, n))
+    index = {kl: 1 + n + j for j, kl in enumerate(pairs)}
+    ncoef = 1 + n + len(pairs)
+    deg = [0] + [1] * n + [2] * len(pairs)
     out = []
-    for i in range(10):
-        for j in range(10):
-            if _DEG[i] + _DEG[j] > 2:
+    for i in range(ncoef):
+        for j in range(ncoef):
+            if deg[i] + deg[j] > 2:
                 continue
             if i == 0:
                 q = j
@@ -145,37 +165,42 @@ def _low_pairs() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
                 q = i
             else:
                 a, b = i - 1, j - 1
-                q = _PAIR_INDEX[(min(a, b), max(a, b))]
+                q = index[(min(a, b), max(a, b))]
             out.append((q, i, j))
     out.sort()
     qs = np.array([t[0] for t in out])
-    starts = np.array([int(np.searchsorted(qs, q)) for q in range(10)])
-    return np.array([t[1] for t in out]), np.array([t[2] for t in out]), qs, starts
+    starts = np.array([int(np.searchsorted(qs, q)) for q in range(ncoef)])
+    assert np.all(np.diff(starts) > 0)
+    return _Tables(n=n, ncoef=ncoef, pairs=pairs, diag=[index[(k, k)] for k in range(n)],
+                   off=[index[kl] for kl in pairs if kl[0] != kl[1]],
+                   PI=np.array([t[1] for t in out]), PJ=np.array([t[2] for t in out]), PQ=qs, PSTART=starts)
 
 
-_PI, _PJ, _PQ, _PSTART = _low_pairs()
-assert len(_PI) == 28 and np.all(np.diff(_PSTART) > 0)
+assert _tables(3).pairs == PAIRS and _tables(3).diag == [4, 7, 9] and len(_tables(3).PI) == 28
 
 
 class Ctx:
-    """The batch's boxes: half-widths ``h`` (3, N), monomial bounds ``mb`` (10, N), and ``ok`` (N,).
+    """The batch's boxes: half-widths ``h`` (n, N), monomial bounds ``mb`` (ncoef, N), and ``ok`` (N,).
 
     ``mb`` bounds ``|monomial|`` over each box (``1``, ``h_k``, ``h_k h_n``, ``h_k²``), rounded up;
-    ``half`` (3, N) is ``mb`` of ``dq_k²`` halved (exact), the midpoint of ``[0, h_k²]``.
+    ``half`` (n, N) is ``mb`` of ``dq_k²`` halved (exact), the midpoint of ``[0, h_k²]``.
     ``ok`` turns False for a box where some value exceeded :data:`BIG` or an inverse failed.
+    ``t`` is the coefficient layout (:func:`_tables`) for the ``n`` variables.
     """
 
     def __init__(self, h: np.ndarray) -> None:
         h = np.asarray(h, dtype=float)
         self.h = h
         self.N = h.shape[1]
-        mb = np.empty((10, self.N))
+        self.n = h.shape[0]
+        t = self.t = _tables(self.n)
+        mb = np.empty((t.ncoef, self.N))
         mb[0] = 1.0
-        mb[1:4] = h
-        for j, (k, n) in enumerate(PAIRS):
-            mb[4 + j] = _up(h[k] * h[n])
+        mb[1:1 + self.n] = h
+        for j, (k, n) in enumerate(t.pairs):
+            mb[1 + self.n + j] = _up(h[k] * h[n])
         self.mb = mb
-        self.half = mb[_DIAG] * 0.5
+        self.half = mb[t.diag] * 0.5
         self.ok = np.all(np.isfinite(h), axis=0) & np.all(h <= BIG, axis=0)
         self.inv_e = np.zeros(self.N)  # the largest ‖E‖∞ of an inverse (a box fails from 1 on)
 
@@ -187,7 +212,7 @@ class Ctx:
 
 
 def _fold(e: np.ndarray, ctx: Ctx) -> np.ndarray:
-    """``Σ_j e_j mb_j`` over the coefficient axis (``e`` (r, c, 10, N) ≥ 0), rounded to nearest."""
+    """``Σ_j e_j mb_j`` over the coefficient axis (``e`` (r, c, ncoef, N) ≥ 0), rounded to nearest."""
     return np.einsum("rcjn,jn->rcn", e, ctx.mb)
 
 
@@ -220,8 +245,9 @@ class BForm:
 
     Parameters
     ----------
-    m : ndarray (r, c, 10, N)
-        Coefficients ``c, l_0..2, p_kn`` (exact floats).
+    m : ndarray (r, c, ncoef, N)
+        Coefficients ``c, l_0..l_{n-1}, p_kn`` (exact floats; ``ncoef = 1 + n + n(n+1)/2``, 10 for
+        three variables).
     rr : ndarray (r, c, N)
         Radius of the centred remainder.
     ctx : Ctx
@@ -239,17 +265,17 @@ class BForm:
     def const(A: np.ndarray, ctx: Ctx) -> BForm:
         """The exact float matrix ``A`` (r, c) as a form (no remainder)."""
         A = np.asarray(A, dtype=float)
-        m = np.zeros(A.shape + (10, ctx.N))
+        m = np.zeros(A.shape + (ctx.t.ncoef, ctx.N))
         m[:, :, 0, :] = A[:, :, None]
         ctx.check(m)
         return BForm(m, np.zeros(A.shape + (ctx.N,)), ctx)
 
     @staticmethod
     def variables(qc: np.ndarray, ctx: Ctx) -> list[BForm]:
-        """``q_k = q_{c,k} + dq_k`` (scalar forms, shape (1, 1)) at the exact float centres ``qc`` (3, N)."""
+        """``q_k = q_{c,k} + dq_k`` (scalar forms, shape (1, 1)) at the exact float centres ``qc`` (n, N)."""
         out = []
-        for k in range(3):
-            m = np.zeros((1, 1, 10, ctx.N))
+        for k in range(ctx.n):
+            m = np.zeros((1, 1, ctx.t.ncoef, ctx.N))
             m[0, 0, 0] = qc[k]
             m[0, 0, 1 + k] = 1.0
             ctx.check(m)
@@ -295,9 +321,10 @@ class BForm:
 
     @staticmethod
     def hstack(cols: Sequence[BForm | None], ctx: Ctx) -> BForm:
-        """The 3×3 form with columns ``cols`` (3×1 forms, None: 0)."""
-        m = np.zeros((3, 3, 10, ctx.N))
-        rr = np.zeros((3, 3, ctx.N))
+        """The form with columns ``cols`` (r×1 forms, None: 0; r = 3 unless a column says otherwise)."""
+        r = next((c.shape[0] for c in cols if c is not None), 3)
+        m = np.zeros((r, len(cols), ctx.t.ncoef, ctx.N))
+        rr = np.zeros((r, len(cols), ctx.N))
         for k, col in enumerate(cols):
             if col is not None:
                 m[:, k] = col.m[:, 0]
@@ -317,8 +344,9 @@ class BForm:
     def _weighted_abs(self) -> np.ndarray:
         """``Σ_q |X_q| mb_q`` (r, c, N): the coefficients' absolute values weighted by their monomials' bounds."""
         c, lin, _ = self._abs_parts()
-        a = np.abs(self.m[:, :, 4:])
-        return c + lin + np.einsum("rcjn,jn->rcn", a, self.ctx.mb[4:])
+        q0 = 1 + self.ctx.n
+        a = np.abs(self.m[:, :, q0:])
+        return c + lin + np.einsum("rcjn,jn->rcn", a, self.ctx.mb[q0:])
 
     def __add__(self, o: BForm | np.ndarray) -> BForm:
         if isinstance(o, BForm):
@@ -371,25 +399,28 @@ class BForm:
     def _abs_parts_of(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         a = np.abs(self.m)
         ctx = self.ctx
-        lin = np.einsum("rcjn,jn->rcn", a[:, :, 1:4], ctx.mb[1:4])
+        n, t = ctx.n, ctx.t
+        lin = np.einsum("rcjn,jn->rcn", a[:, :, 1:1 + n], ctx.mb[1:1 + n])
         # Σ_k P_kk dq_k² = Σ_k P_kk half_k + Σ_k P_kk (dq_k² − half_k), |dq_k² − half_k| ≤ half_k
-        dmid = np.abs(np.einsum("rcjn,jn->rcn", self.m[:, :, _DIAG], ctx.half))
-        quad = (dmid + np.einsum("rcjn,jn->rcn", a[:, :, _DIAG], ctx.half)
-                + np.einsum("rcjn,jn->rcn", a[:, :, _OFF], ctx.mb[_OFF]))
+        dmid = np.abs(np.einsum("rcjn,jn->rcn", self.m[:, :, t.diag], ctx.half))
+        quad = (dmid + np.einsum("rcjn,jn->rcn", a[:, :, t.diag], ctx.half)
+                + np.einsum("rcjn,jn->rcn", a[:, :, t.off], ctx.mb[t.off]))
         # (the rounding of dmid: G times the sum of the absolute terms, rounded up)
-        quad = quad + G * np.einsum("rcjn,jn->rcn", a[:, :, _DIAG], ctx.half)
+        quad = quad + G * np.einsum("rcjn,jn->rcn", a[:, :, t.diag], ctx.half)
         return a[:, :, 0], lin, quad
 
     def _product(self, o: BForm, matmul: bool) -> BForm:
         X, Y = self.m, o.m
-        A, B = X[:, :, _PI], Y[:, :, _PJ]
+        t = self.ctx.t
+        A, B = X[:, :, t.PI], Y[:, :, t.PJ]
         P = _mm_gen(A, B, matmul)
-        m = np.add.reduceat(P, _PSTART, axis=2)
-        # Rounding: coefficient q is a sum of at most 12 products (4 pairs of 3-term dot
-        # products), so err_q ≤ G Σ_{(i,j) → q} |X_i||Y_j| mb-weighted; summed over q with the
-        # monomial bounds, Σ_q err_q mb_q ≤ G (Σ_i |X_i| mb_i)(Σ_j |Y_j| mb_j), as mb_q ≤ mb_i mb_j
-        # for the monomial q = i·j of every pair, up to the upward rounding of mb_q (a factor
-        # 1 + 205u, far inside G = 130u against the γ_12 ≤ 13u needed).
+        m = np.add.reduceat(P, t.PSTART, axis=2)
+        # Rounding: coefficient q is a sum of at most 4r products (4 pairs of r-term dot
+        # products, r the inner dimension: 12 for 3×3, 24 for 6×6), so err_q ≤ G Σ_{(i,j) → q}
+        # |X_i||Y_j| mb-weighted; summed over q with the monomial bounds, Σ_q err_q mb_q ≤
+        # G (Σ_i |X_i| mb_i)(Σ_j |Y_j| mb_j), as mb_q ≤ mb_i mb_j for the monomial q = i·j of every
+        # pair, up to the upward rounding of mb_q (a factor 1 + 205u, far inside G = 130u against
+        # the γ_24 ≤ 25u needed for r ≤ 6).
         wX, wY = self._weighted_abs(), o._weighted_abs()
         folded = G * _mm_gen(wX, wY, matmul)
         cX, lX, qX = self._abs_parts()
@@ -402,7 +433,7 @@ class BForm:
     def sin_cos(self) -> tuple[BForm, BForm]:
         """``sin, cos`` of a variable ``q_k`` of :meth:`variables` (Lagrange remainders of order 3)."""
         ctx = self.ctx
-        k = int(np.flatnonzero(self.m[0, 0, 1:4, 0] != 0)[0])
+        k = int(np.flatnonzero(self.m[0, 0, 1:1 + ctx.n, 0] != 0)[0])
         assert np.all(self.m[0, 0, 1 + k] == 1.0) and not self.rr.any()
         qc = self.m[0, 0, 0]
         s_m, s_r, c_m, c_r = (np.empty(ctx.N) for _ in range(4))
@@ -411,15 +442,15 @@ class BForm:
             s_m[n], s_r[n] = float(s.mid()), float(s.rad())
             c_m[n], c_r[n] = float(c.mid()), float(c.rad())
         h = ctx.h[k]
-        hk2 = ctx.mb[_DIAG[k]]
+        hk2 = ctx.mb[ctx.t.diag[k]]
         h3 = _up(hk2 * h / 6.0)
         cos_bound = np.minimum(1.0, _up(np.abs(c_m) + c_r + h))
         sin_bound = np.minimum(1.0, _up(np.abs(s_m) + s_r + h))
-        d = _DIAG[k]
+        d = ctx.t.diag[k]
 
         def form(c0: np.ndarray, r0: np.ndarray, l1: np.ndarray, r1: np.ndarray, rem_bound: np.ndarray) -> BForm:
             # value c0 ± r0, slope l1 ± r1, dq_k² coefficient −c0/2 (± r0/2)
-            m = np.zeros((1, 1, 10, ctx.N))
+            m = np.zeros((1, 1, ctx.t.ncoef, ctx.N))
             m[0, 0, 0], m[0, 0, 1 + k], m[0, 0, d] = c0, l1, -0.5 * c0
             rr = _up(r0 + r1 * h + 0.5 * r0 * hk2 + _up(h3 * rem_bound))
             return BForm(m, rr[None, None], ctx)
@@ -428,18 +459,19 @@ class BForm:
 
     # -- inverse
     def inv(self) -> BForm:
-        """Inverse of a 3×3 form, ``X^{-1} = Y − YΔY + YΔYΔY − E³(I + E)^{-1}Y`` (item 4 of the docstring)."""
+        """Inverse of a square form, ``X^{-1} = Y − YΔY + YΔYΔY − E³(I + E)^{-1}Y`` (item 4 of the docstring)."""
         ctx = self.ctx
-        Xc = self.m[:, :, 0]  # (3, 3, N)
+        Xc = self.m[:, :, 0]  # (r, r, N)
+        r_ = Xc.shape[0]
         Xn = np.moveaxis(Xc, -1, 0)
         det = np.linalg.det(Xn)
         good = np.isfinite(det) & (det != 0.0)
-        Xs = np.where(good[:, None, None], Xn, np.eye(3))
-        Y = np.moveaxis(np.linalg.inv(Xs), 0, -1)  # (3, 3, N)
-        ctx.ok &= good & np.all(np.isfinite(Y).reshape(9, -1), axis=0)
+        Xs = np.where(good[:, None, None], Xn, np.eye(r_))
+        Y = np.moveaxis(np.linalg.inv(Xs), 0, -1)  # (r, r, N)
+        ctx.ok &= good & np.all(np.isfinite(Y).reshape(r_ * r_, -1), axis=0)
         Y = np.where(np.isfinite(Y), Y, 0.0)
         # R = I − Y X_c, rigorously: |R| ≤ |fl(R)| + G (I + |Y||X_c|)
-        eye = np.eye(3)[:, :, None]
+        eye = np.eye(r_)[:, :, None]
         R = eye - _mm(Y, Xc)
         Rb = _up(np.abs(R) + G * (eye + _mm(np.abs(Y), np.abs(Xc))))
         r = _up(Rb.sum(axis=1).max(axis=0))
@@ -447,11 +479,11 @@ class BForm:
         ctx.ok &= r <= 0.5
         eps = _up(2.0 * r * ynorm)  # |X_c^{-1} − Y| ≤ eps entrywise
         Zb = _Ball(Y, np.broadcast_to(eps, Y.shape).copy(), ctx)
-        L = [_Ball(self.m[:, :, 1 + k], np.zeros_like(Y), ctx) for k in range(3)]
+        L = [_Ball(self.m[:, :, 1 + k], np.zeros_like(Y), ctx) for k in range(ctx.n)]
         ZL = [Zb @ Lk for Lk in L]
         coef: list[_Ball] = [Zb] + [-(z @ Zb) for z in ZL]
-        for j, (k, n) in enumerate(PAIRS):
-            Pj = _Ball(self.m[:, :, 4 + j], np.zeros_like(Y), ctx)
+        for j, (k, n) in enumerate(ctx.t.pairs):
+            Pj = _Ball(self.m[:, :, 1 + ctx.n + j], np.zeros_like(Y), ctx)
             q = (ZL[k] @ ZL[k] @ Zb) if k == n else (ZL[k] @ ZL[n] @ Zb + ZL[n] @ ZL[k] @ Zb)
             coef.append(q - Zb @ Pj @ Zb)
         m = np.stack([c.m for c in coef], axis=2)
@@ -485,14 +517,15 @@ class BForm:
         mean-value centre ``C`` with ``X(q) ∈ C + Σ_k L_k dq_k``, i.e. without the linear part)."""
         ctx = self.ctx
         c = self.m[:, :, 0]
-        pd = self.m[:, :, _DIAG]
+        t = ctx.t
+        pd = self.m[:, :, t.diag]
         mid = c + np.einsum("rcjn,jn->rcn", pd, ctx.half)
         a = np.abs(self.m)
-        mid_err = G * (np.abs(c) + np.einsum("rcjn,jn->rcn", a[:, :, _DIAG], ctx.half))
-        rad = (np.einsum("rcjn,jn->rcn", a[:, :, _OFF], ctx.mb[_OFF])
-               + np.einsum("rcjn,jn->rcn", a[:, :, _DIAG], ctx.half) + self.rr + mid_err)
+        mid_err = G * (np.abs(c) + np.einsum("rcjn,jn->rcn", a[:, :, t.diag], ctx.half))
+        rad = (np.einsum("rcjn,jn->rcn", a[:, :, t.off], ctx.mb[t.off])
+               + np.einsum("rcjn,jn->rcn", a[:, :, t.diag], ctx.half) + self.rr + mid_err)
         if not mv:
-            rad = rad + np.einsum("rcjn,jn->rcn", a[:, :, 1:4], ctx.mb[1:4])
+            rad = rad + np.einsum("rcjn,jn->rcn", a[:, :, 1:1 + ctx.n], ctx.mb[1:1 + ctx.n])
         return mid, _up(rad)
 
 
