@@ -227,24 +227,43 @@ def test_cli_proof6_a_singular_pose_box_is_refused_with_the_point(arm):
     assert "singularity" in r.stderr and "p = (" in r.stderr and "q = (" in r.stderr, r.stderr
 
 
-def test_cli_proof6_completes_on_a_tiny_box_with_a_loose_target():
-    """2 mm cube × ±0.5 mrad, tolerance 90 %: the proof closes (exit 0, ``complete``), and its
-    bounds bracket the sampled ones; λ_M and σ_min(J_x) within a few % (measured 0.5 % and 3 %),
-    Φ only within the loose target (first-order ∂B/∂x enclosures: at a 50 % target the proof
-    closes in about 40 s with the covering of S⁵, see docs/theory.rst)."""
+def test_cli_proof6_completes_on_a_tiny_box_within_ten_per_cent():
+    """2 mm cube × ±0.5 mrad, the issue's tolerance of 10 %: the proof closes (exit 0,
+    ``complete``), every gap within it (measured in 3 boxes, about 3 s: the second-order forms
+    of the batched engine and the covering of S⁵ for Φ), and its bounds bracket the sampled ones."""
     args = ["bounds", "--robot", "ur5", "--dof", "6", "--workspace", "0.399:0.401,-0.001:0.001,0.149:0.151",
             "--reference-orientation", "3.141592653589793,0,0",
             "--orientation-box=-0.0005:0.0005,-0.0005:0.0005,-0.0005:0.0005", "--length-scale", "0.1",
             "--e-max", "0.001", "--branch", BRANCH]
-    r = runner.invoke(app, [*args, "--proof", "--tol", "0.9", "--time-limit", "60", "--json"])
+    r = runner.invoke(app, [*args, "--proof", "--tol", "0.1", "--time-limit", "60", "--json"])
     assert r.exit_code == 0, r.stderr
     p = json.loads(r.stdout)
     assert p["complete"] is True and p["lambda_min_bounded"] is True
-    assert max(p["gap_lambda_min"], p["gap_lambda_max"], p["gap_phi"]) <= 0.9
+    assert max(p["gap_lambda_min"], p["gap_lambda_max"], p["gap_phi"], p["gap_sigma_min_J"]) <= 0.1
     assert p["sampled_lambda_min"] >= p["lambda_min"] > 0
-    assert p["sampled_lambda_max"] <= p["lambda_max"] <= 1.05 * p["sampled_lambda_max"]
-    assert p["sampled_phi"] <= p["phi"]
+    assert p["sampled_lambda_max"] <= p["lambda_max"] <= 1.1 * p["sampled_lambda_max"]
+    assert p["sampled_phi"] <= p["phi"] <= 1.1 * p["sampled_phi"]
     assert 0 < p["sigma_min_J"] <= p["sampled_sigma_min_J"]
+
+
+def test_the_ball_engine_gives_valid_but_looser_6dof_bounds():
+    """``engine="arb"`` (the first-order balls, no forms): the same box at a 90 % target closes
+    too, its bounds bracket the sampled ones, and its Φ is looser than the batched engine's."""
+    from lyapforce.plant.operational import ur5_arm6
+    from lyapforce.plant.proof6 import proven_pose_bounds
+    from lyapforce.spec import OperationalCoordinates, PoseBox, Workspace
+
+    ws = Workspace(lower=(0.399, -0.001, 0.149), upper=(0.401, 0.001, 0.151), e_max=0.001, branch=BRANCH)
+    box = PoseBox(ws, (-0.0005,) * 3, (0.0005,) * 3,
+                  OperationalCoordinates(reference_orientation=(np.pi, 0.0, 0.0), length_scale=0.1))
+    arm = ur5_arm6().with_coordinates(box.coordinates)
+    ball = proven_pose_bounds(arm, box, tol=0.9, time_limit=60, engine="arb")
+    forms = proven_pose_bounds(arm, box, tol=0.9, time_limit=60)
+    for p in (ball, forms):
+        assert p.within_tol
+        assert 0 < p.lambda_min <= p.sampled_lambda_min and p.lambda_max >= p.sampled_lambda_max
+        assert p.phi >= p.sampled_phi and 0 < p.sigma_min_J <= p.sampled_sigma_min_J
+    assert ball.phi > forms.phi
 
 
 def test_cli_proof6_text_says_the_error_ball_is_not_checked_and_why_nothing_is_proved():

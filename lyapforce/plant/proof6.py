@@ -85,12 +85,14 @@ from lyapforce.plant.intervals import (
 )
 from lyapforce.plant.operational import Arm6
 from lyapforce.plant.proof import (
+    BATCH,
     BUDGET_HINT,
     WORST,
     ProofSettings,
     ProvenBounds,
     _assemble,
     _branch_and_bound,
+    _check_engine,
     _check_tol,
     _Enclosure,
     _Search,
@@ -499,11 +501,16 @@ class _Arm6Plant:
 
     coordinates = "joint"
 
-    def __init__(self, arm: Arm6, branch: str, box: PoseBox) -> None:
+    def __init__(self, arm: Arm6, branch: str, box: PoseBox, *, batched: bool = True) -> None:
         self.arm = arm
         self.branch = branch
         self.box = box
         self.pe = PoseEvaluator(arm)
+        c = self.pe.ev.c
+        #: second-order forms of many boxes at once (:meth:`enclose_many`), where the chain allows
+        self.batched = bool(batched) and all(c.revolute) and c.R_frame is not None and all(
+            np.array_equal(I, np.asarray(I).T) for I in c.inertia)
+        self.form_failures = 0  # boxes whose forms failed (evaluated in balls instead)
         self.w_lo = np.asarray(box.lower, dtype=float)
         self.w_hi = np.asarray(box.upper, dtype=float)
         atol = tol_mod.JOINT_LIMIT_ATOL
@@ -727,6 +734,66 @@ class _Arm6Plant:
         return _Enclosure(B=e.B, D=e.D, J=e.Jx, q_centre=0.5 * (lo + hi), B_mv=e.B_mv, J_mv=e.J_mv,
                           maps_inside=inside)
 
+    def enclose_many(self, boxes: Sequence[tuple[np.ndarray, np.ndarray]]) -> list[_Enclosure | str | None]:
+        """:meth:`enclose` of each box, in second-order forms of all of them at once.
+
+        With ``batched``, ``x``, ``J_x``, ``B`` and ``∂B/∂x_i`` come from
+        :func:`lyapforce.plant.mrforms6.forms6_batch` (second-order forms in the six joint
+        variables, midpoint-radius numpy arithmetic with every rounding error bounded): on a
+        UR5 joint box of half-width 2.5 mrad the ``∂B/∂x`` enclosure's radius is 1.4 times the
+        true half-spread, against about 130 times for the first-order balls of :meth:`enclose`.
+        A box whose forms fail (a value out of range, an inverse or ``cos θ > COS_THETA_MIN``
+        not proved) is evaluated by :meth:`enclose`. Either way every enclosure holds its
+        quantity for every configuration of its box.
+        """
+        if not self.batched or not boxes:
+            return [self.enclose(lo, hi) for lo, hi in boxes]
+        from lyapforce.plant import mrforms, mrforms6
+
+        lo = np.array([b[0] for b in boxes], dtype=float).T
+        hi = np.array([b[1] for b in boxes], dtype=float).T
+        qc = 0.5 * (lo + hi)
+        h = mrforms.half_widths(lo, hi, qc)
+        out = mrforms6.forms6_batch(self.pe.ev, qc, h, self.pe.R0t, float(self.arm.L))
+        parts = {k: (out[k].enclosure_parts(), out[k].enclosure_parts(mv=True)) for k in ("B", "Jx")}
+        Dparts = [F.enclosure_parts() for F in out["D"]]
+        xm, xr = out["x"].enclosure_parts()
+        good = out["ctx"].ok.copy()
+        for arr in [xm, xr] + [a for v in parts.values() for pr in v for a in pr] + [a for pr in Dparts for a in pr]:
+            good &= np.all(np.isfinite(arr).reshape(-1, len(boxes)), axis=0)
+        res: list[_Enclosure | str | None] = []
+        for n, (blo, bhi) in enumerate(boxes):
+            if not good[n]:
+                self.form_failures += 1
+                res.append(self.enclose(blo, bhi))
+                continue
+            inside, miss = True, False
+            for i in range(6):
+                a, b = float(xm[i, 0, n]), float(xr[i, 0, n])
+                lo_i, hi_i = float(mrforms._dn(np.array(a - b))), float(mrforms._upn(np.array(a + b)))
+                if hi_i < self.w_lo[i] or lo_i > self.w_hi[i]:
+                    miss = True
+                    break
+                inside = inside and lo_i >= self.w_lo[i] and hi_i <= self.w_hi[i]
+            if miss:
+                res.append("outside")
+                continue
+            steps = [arb(0.0, float(h[k, n])) for k in range(6)]
+
+            def mat(mr: tuple, n: int = n) -> arb_mat:
+                return mrforms._arb_matrix(mr[0][:, :, n], mr[1][:, :, n])
+
+            def mv(name: str, n: int = n, steps: list = steps) -> tuple:
+                F = out[name]
+                return (mat(parts[name][1]), [mrforms._arb_matrix(F.m[:, :, 1 + k, n], None) for k in range(6)],
+                        steps)
+
+            res.append(_Enclosure(
+                B=mat(parts["B"][0]), D=tuple(mat(d) for d in Dparts), J=mat(parts["Jx"][0]),
+                q_centre=qc[:, n].copy(), B_mv=mv("B"), J_mv=mv("Jx"), maps_inside=inside,
+            ))
+        return res
+
     def split_weights(self, enc: _Enclosure | None, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """Edge lengths weighted by how far each joint moves x."""
         if enc is None:
@@ -847,8 +914,9 @@ def proven_pose_bounds(
         )
     if sampled is None and opts.run_sampled:
         sampled = compute_pose_bounds(arm, box, show_progress=False)
-    plant = _Arm6Plant(arm, ws.branch, box)
-    s = _Search(robot=arm, plant=plant, ws=ws, tol=_check_tol(opts.tol), t0=t0, x_inf=None, ball_inside=None)
+    plant = _Arm6Plant(arm, ws.branch, box, batched=_check_engine(opts.engine) == "batched")
+    s = _Search(robot=arm, plant=plant, ws=ws, tol=_check_tol(opts.tol), t0=t0, x_inf=None, ball_inside=None,
+                batch=BATCH if plant.batched else 1)
     _seed_attained(s, sampled, False, attained)
     pose = coordinates_document(arm, box)
 

@@ -1,0 +1,366 @@
+r"""Batched second-order forms of the 6-DOF operational quantities (issue 21, a step towards the proof).
+
+The 6-DOF counterpart of :func:`lyapforce.plant.mrforms.forms_batch`: for a batch of joint
+boxes of an all-revolute 6-joint chain, the second-order forms in six variables
+(:class:`lyapforce.plant.mrforms.BForm`, 28 coefficients, every rounding error bounded) of
+
+* the chain: ``p``, the tool's ``R``, the geometric Jacobian ``J = (J_v; J_ω)`` in base axes
+  and its partials ``∂J/∂q_m``, ``B_Q`` and ``∂B_Q/∂q_m`` — the operations of
+  :meth:`lyapforce.plant.intervals.ChainEvaluator._evaluate_forms` for n joints, with
+  ``∂J_{ω,k}/∂q_m = z_m × z_k`` when joint ``m`` supports joint ``k`` (else 0);
+* the coordinates of :mod:`lyapforce.plant.operational`: ``M = R R₀ᵀ``,
+  ``s = vee(M − Mᵀ)/2``, ``φ = g(|s|²) s`` with ``g(t) = asin(√t)/√t``,
+  ``J_l(φ)⁻¹ = I − ½[φ]_× + c(|φ|²)[φ]_×²`` (the series of :mod:`lyapforce.plant.proof6`),
+  ``x = (p, L φ)``, ``J_x = (J_v; L J_l⁻¹ J_ω)`` and
+  ``∂J_x/∂q_k = (∂J_v/∂q_k; L(∂J_l⁻¹/∂q_k J_ω + J_l⁻¹ ∂J_ω/∂q_k))`` with
+  ``∂J_l⁻¹/∂q_k = −½[w_k]_× + 2c'(u)(φ·w_k)[φ]_×² + c(u)([w_k]_×[φ]_× + [φ]_×[w_k]_×)``,
+  ``w_k = ∂φ/∂q_k = J_l⁻¹ J_{ω,k}``, ``u = |φ|²``;
+* ``J_x⁻¹``, ``B = J_x^{-T} B_Q J_x^{-1}`` and
+  ``D_i = ∂B/∂x_i = J_x^{-T} (Σ_k a_{ki} ∂B_Q/∂q_k) J_x^{-1} − K_i − K_iᵀ``,
+  ``K_i = B (Σ_k a_{ki} ∂J_x/∂q_k) J_x^{-1}``, ``a = J_x⁻¹`` (the chain rule, as the ball
+  evaluation :meth:`lyapforce.plant.proof6.PoseEvaluator.enclose` does it).
+
+**Scalar functions of a form** (:func:`series_of`). For a 1×1 form ``T`` with centre value
+``t_c`` (its constant coefficient, an exact float) and ``δ = T − t_c``,
+``f(T) = f(t_c) + f'(t_c) δ + ½ f''(t_c) δ² + R`` with ``|R| ≤ sup|f'''| |δ|³/6`` over the
+range of ``T`` on the box (Taylor's theorem with the Lagrange remainder). ``f``, ``f'``,
+``f''`` at ``t_c`` are python-flint balls of the series (exact rational coefficients) plus
+their tails, their radii carried into the forms; ``f'''`` of a series with non-negative
+coefficients is increasing on ``t ≥ 0``, so its supremum is its value at the range's upper
+end plus the tail there. Tails: with ``c_k ≤ C ρ^k`` for ``k > n``, the ``r``-th derivative's
+tail at ``0 ≤ t ≤ b`` is at most ``C ρ^r (n+1)^r (ρb)^{n+1−r} / (1 − ((n+2)/(n+1))^r ρ b)`` (each
+term ``k^{(r)} c_k t^{k−r} ≤ C ρ^r k^r (ρ t)^{k−r}``, a ratio of consecutive bounds at most the
+denominator's); ``asin(√t)/√t`` has ``C = c_{n+1}``, ``ρ = 1`` (decreasing coefficients) and
+``c(u)`` has ``C = π^{-2}``, ``ρ = 1/(4π²)`` (``|B_{2j+2}|/(2j+2)! ≤ 4/(2π)^{2j+2}``).
+
+:func:`forms6_batch` evaluates all of it; the tests compare it with
+:class:`lyapforce.plant.operational.Arm6` at random points of random boxes. The proof's
+search does not use these forms yet (its enclosures are the first-order balls of
+:mod:`lyapforce.plant.proof6`); :func:`forms6_batch` is where its second-order ``∂B/∂x``
+will come from.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from fractions import Fraction
+
+import numpy as np
+from flint import arb, arb_mat, fmpq
+
+from lyapforce.plant.mrforms import BForm, Ctx, _dn, _np_skew, _up, _upn, mr_of
+
+__all__ = ["forms6_batch", "series_of", "ball_form", "ASINC", "JLINV_C"]
+
+
+# --------------------------------------------------------------------------- forms from balls
+def ball_form(mid: np.ndarray, rad: np.ndarray, ctx: Ctx) -> BForm:
+    """A constant form per box: ``mid ± rad`` (arrays (r, c, N), or (r, c) the same for every box)."""
+    mid = np.asarray(mid, dtype=float)
+    rad = np.asarray(rad, dtype=float)
+    if mid.ndim == 2:
+        mid = np.broadcast_to(mid[:, :, None], mid.shape + (ctx.N,))
+    if rad.ndim == 2:
+        rad = np.broadcast_to(rad[:, :, None], rad.shape + (ctx.N,))
+    m = np.zeros(mid.shape[:2] + (ctx.t.ncoef, ctx.N))
+    m[:, :, 0] = mid
+    rr = np.array(rad, dtype=float)
+    ctx.check(m, rr)
+    return BForm(m, rr, ctx)
+
+
+def _arb_mr(a: arb) -> tuple[float, float]:
+    """``(mid, rad)`` floats of a ball, the float ball containing it."""
+    m, r = mr_of(arb_mat([[a]]))
+    return float(m[0, 0]), float(r[0, 0])
+
+
+# --------------------------------------------------------------------------- series
+class _Series:
+    """A power series ``Σ c_k t^k`` with exact rational ``c_0..c_n`` and tails bounded by
+    ``c_k ≤ C ρ^k`` for ``k > n`` (module docstring), on ``0 ≤ t < 1/ρ``."""
+
+    def __init__(self, coeffs: tuple[Fraction, ...], C: Callable[[], arb], rho: Callable[[], arb]) -> None:
+        self.c = [arb(fmpq(f.numerator, f.denominator)) for f in coeffs]
+        self.n = len(coeffs) - 1
+        self._C, self._rho = C, rho
+
+    def deriv(self, t: arb, r: int) -> arb:
+        """The r-th derivative at ``t ≥ 0`` (a ball), its tail included."""
+        acc = arb(0)
+        for k in range(self.n, r - 1, -1):
+            fall = math.perm(k, r)
+            acc = acc * t + self.c[k] * fall
+        return acc + self.tail(t, r)
+
+    def tail(self, t: arb, r: int) -> arb:
+        """A ball ``[0, bound]`` holding the r-th derivative's tail at ``t`` (``[±inf]`` if unbounded)."""
+        n = self.n
+        C, rho = self._C(), self._rho()
+        b = arb(max(0.0, _upn(np.array(float(t.upper()))).item()))
+        q = arb((n + 2) / (n + 1)) ** r * rho * b
+        if not q < 1:
+            return arb(0, math.inf)
+        bound = C * rho**r * arb(n + 1) ** r * (rho * b) ** (n + 1 - r) / (1 - q)
+        hi = float(bound.upper())
+        return arb(hi / 2, _upn(np.array(hi / 2)).item())
+
+
+def _asinc_series(t_max: float) -> _Series:
+    from lyapforce.plant.proof6 import _asinc_coeffs
+
+    del t_max  # the domain is checked by the caller; the tails are bounded where they are used
+    n = 60  # the tail at t = 1/2 is below 1e-16 of the sum
+    cs = _asinc_coeffs(n + 1)
+    last = cs[-1]
+    return _Series(cs[:-1], lambda: arb(fmpq(last.numerator, last.denominator)), lambda: arb(1))
+
+
+def _jlinv_series() -> _Series:
+    from lyapforce.plant.proof6 import _jlinv_coeffs
+
+    return _Series(_jlinv_coeffs(20), lambda: 1 / arb.pi() ** 2, lambda: 1 / (4 * arb.pi() ** 2))
+
+
+ASINC = "asinc"
+JLINV_C = "jlinv_c"
+
+
+def series_of(T: BForm, which: str, order: int = 0, t_max: float | None = None) -> BForm:
+    """``f^{(order)}(T)`` of a 1×1 form, ``f`` = ``asin(√t)/√t`` (``ASINC``, on ``0 ≤ T ≤ t_max < 1``)
+    or the ``J_l⁻¹`` coefficient ``c(u)`` (``JLINV_C``) (module docstring).
+
+    Parameters
+    ----------
+    T : BForm (1, 1)
+    which : str
+    order : int
+        The derivative of ``f`` taken (0: ``f`` itself).
+    t_max : float, optional
+        An upper bound of ``T`` over every box (``ASINC``: required, < 1).
+
+    Returns
+    -------
+    BForm (1, 1)
+        A box where ``T``'s range leaves the series' domain is marked not enclosed (``ctx.ok``).
+    """
+    ctx = T.ctx
+    if which == ASINC:
+        if t_max is None or not t_max < 1.0:
+            raise ValueError("ASINC needs t_max < 1")
+        ser = _asinc_series(t_max)
+    else:
+        ser = _jlinv_series()
+    tc = T.m[0, 0, 0].copy()
+    delta = _minus_centre(T)
+    mid, rad = delta.enclosure_parts()
+    dmax = _up(np.abs(mid[0, 0]) + rad[0, 0])  # |δ| over each box
+    tmid, trad = T.enclosure_parts()
+    t_hi = _upn(tmid[0, 0] + trad[0, 0])
+    t_lo = _dn(tmid[0, 0] - trad[0, 0])
+    N = ctx.N
+    f = np.zeros((3, 2, N))
+    f3 = np.zeros(N)
+    b_hi = np.maximum(np.abs(t_lo), np.abs(t_hi))  # |f'''(t)| <= f'''(|t|): non-negative coefficients
+    ok = np.isfinite(b_hi)
+    if which == ASINC:
+        ok &= b_hi <= t_max
+    for n in range(N):
+        if not ok[n]:
+            f3[n] = np.inf
+            continue
+        tcn = arb(float(max(tc[n], 0.0)))
+        for r in range(3):
+            f[r, :, n] = _arb_mr(ser.deriv(tcn, order + r))
+        f3[n] = float(ser.deriv(arb(float(b_hi[n])), order + 3).upper())
+    ctx.ok &= ok & np.isfinite(f3)
+    f3 = np.where(np.isfinite(f3), f3, 0.0)
+    half = f[2] * 0.5  # exact (a power of two)
+    F0 = ball_form(f[0, 0][None, None], f[0, 1][None, None], ctx)
+    F1 = ball_form(f[1, 0][None, None], f[1, 1][None, None], ctx)
+    F2 = ball_form(half[0][None, None], half[1][None, None], ctx)
+    out = F0 + F1.times(delta) + F2.times(delta.times(delta))
+    rem = _up(_up(f3 / 6.0) * _up(_up(dmax * dmax) * dmax))
+    return BForm(out.m, _up(out.rr + rem[None, None]), ctx)
+
+
+def _minus_centre(T: BForm) -> BForm:
+    """``T − t_c`` with ``t_c`` the constant coefficient: exactly zero constant, the rest unchanged."""
+    m = T.m.copy()
+    m[:, :, 0] = 0.0
+    return BForm(m, T.rr.copy(), T.ctx)
+
+
+# --------------------------------------------------------------------------- the chain and the coordinates
+def _vstack(top: BForm, bottom: BForm) -> BForm:
+    return BForm(np.concatenate([top.m, bottom.m]), np.concatenate([top.rr, bottom.rr]), top.ctx)
+
+
+def _rows(X: BForm, rows: slice) -> BForm:
+    return BForm(X.m[rows], X.rr[rows], X.ctx)
+
+
+def _col_from(entries: list[BForm]) -> BForm:
+    """A column form from 1×1 forms."""
+    return BForm(np.concatenate([e.m for e in entries]), np.concatenate([e.rr for e in entries]), entries[0].ctx)
+
+
+def _zeros(r: int, c: int, ctx: Ctx) -> BForm:
+    return BForm.const(np.zeros((r, c)), ctx)
+
+
+def forms6_batch(ev, qc: np.ndarray, h: np.ndarray, R0t: arb_mat, L: float) -> dict:  # noqa: ANN001 - ChainEvaluator
+    """The forms of the module docstring over a batch of joint boxes of a 6-joint chain.
+
+    Parameters
+    ----------
+    ev : ChainEvaluator
+        Of an all-revolute chain with symmetric link inertias and the tool's orientation.
+    qc : ndarray (n, N)
+        Box centres (exact floats), rad.
+    h : ndarray (n, N)
+        Half-widths, rad.
+    R0t : arb_mat (3, 3)
+        ``R₀ᵀ`` (a ball enclosing the exact rotation).
+    L : float
+        The length scale, m (exact).
+
+    Returns
+    -------
+    dict
+        ``ctx`` (``ok`` marks the boxes enclosed), forms ``x`` (6×1), ``phi`` (3×1), ``J``
+        (6×n), ``Jx``, ``M`` (B_Q), ``B``, ``Jxinv``, the lists ``dJx``, ``dM`` (by joint) and ``D``
+        (by ``x_i``).
+    """
+    c = ev.c
+    if not (all(c.revolute) and c.R_frame is not None):
+        raise ValueError("forms6_batch needs an all-revolute chain with the tool's orientation")
+    # On wide boxes values overflow to inf or nan: such a box is marked not enclosed (its
+    # values leave the range the rounding bounds cover, Ctx.check), so the floating-point
+    # warnings say nothing more.
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        return _forms6(ev, qc, h, R0t, L)
+
+
+def _forms6(ev, qc: np.ndarray, h: np.ndarray, R0t: arb_mat, L: float) -> dict:  # noqa: ANN001
+    """:func:`forms6_batch`'s evaluation."""
+    c = ev.c
+    n = c.n
+    ctx = Ctx(h)
+    sup = ev.support
+    q = BForm.variables(np.asarray(qc, dtype=float), ctx)
+    eye = np.eye(3)
+    Ks = [_np_skew(np.asarray(a, dtype=float)) for a in c.axis]
+    K2s = [BForm.const(K, ctx) @ K for K in Ks]
+    Rw: list = [None] * n
+    ow: list = [None] * n
+    zw: list = [None] * n
+    for i in range(n):
+        par = c.parent[i]
+        Rp = np.asarray(c.R_place[i], dtype=float)
+        pp = np.asarray(c.p_place[i], dtype=float).reshape(3, 1)
+        if par < 0:
+            Rpre, o = BForm.const(Rp, ctx), BForm.const(pp, ctx)
+        else:
+            Rpre, o = Rw[par] @ Rp, ow[par] + Rw[par] @ pp
+        s, co = q[i].sin_cos()
+        Rj = s.times(BForm.const(Ks[i], ctx)) + (1.0 - co).times(K2s[i]) + eye
+        Rw[i] = Rpre @ Rj
+        ow[i] = o
+        zw[i] = Rpre @ np.asarray(c.axis[i], dtype=float).reshape(3, 1)
+    W = [z.skew() for z in zw]
+    f = c.frame_joint
+    pf = ow[f] + Rw[f] @ np.asarray(c.p_frame, dtype=float).reshape(3, 1)
+    Rt = Rw[f] @ np.asarray(c.R_frame, dtype=float)
+
+    def point_jacobian(a: BForm, body: int) -> BForm:
+        return BForm.hstack([W[k] @ (a - ow[k]) if k in sup[body] else None for k in range(n)], ctx)
+
+    def d_columns(A: BForm, body: int, m: int, point: bool) -> BForm:
+        """∂A/∂q_m of a point Jacobian (``point``) or of the angular Jacobian A of ``body``."""
+        if m not in sup[body]:
+            return _zeros(3, n, ctx)
+        out = (W[m] @ A).mask([k in sup[body] and m in sup[k] for k in range(n)])
+        if point:
+            cols: list = [None] * n
+            Am = A.col(m)
+            extra = False
+            for k in sup[body]:
+                if m not in sup[k]:
+                    cols[k] = W[k] @ Am
+                    extra = True
+            if extra:
+                t = BForm.hstack(cols, ctx)
+                out = t if out is None else out + t
+        return _zeros(3, n, ctx) if out is None else out
+
+    Jv = point_jacobian(pf, f)
+    Zc = BForm.hstack(zw, ctx)
+    Jw = Zc.mask([k in sup[f] for k in range(n)])
+    dJv = [d_columns(Jv, f, m, True) for m in range(n)]
+    dJw = [d_columns(Jw, f, m, False) for m in range(n)]
+    M = BForm.const(np.diag(np.asarray(c.armature, dtype=float)), ctx)
+    dM: list = [None] * n
+    for j in range(n):
+        cm = ow[j] + Rw[j] @ np.asarray(c.lever[j], dtype=float).reshape(3, 1)
+        Jvj = point_jacobian(cm, j)
+        Jwj = Zc.mask([k in sup[j] for k in range(n)])
+        Iw = (Rw[j] @ np.asarray(c.inertia[j], dtype=float)) @ Rw[j].T()
+        IJw = Iw @ Jwj
+        M = M + (Jvj.T() @ Jvj).scale(float(c.mass[j])) + Jwj.T() @ IJw
+        for m in sup[j]:
+            dJvj = d_columns(Jvj, j, m, True)
+            t1 = dJvj.T() @ Jvj
+            G_ = (W[m] @ Jwj).T() @ IJw
+            NG = G_.mask([not (k in sup[j] and m in sup[k] and k != m) for k in range(n)], rows=True)
+            term = (t1 + t1.T()).scale(float(c.mass[j]))
+            if NG is not None:
+                term = term - (NG + NG.T())
+            dM[m] = term if dM[m] is None else dM[m] + term
+    dM = [_zeros(n, n, ctx) if d is None else d for d in dM]
+    # -- the coordinates: φ = log(R R₀ᵀ), J_l(φ)⁻¹, x, J_x and its partials
+    R0m, R0r = mr_of(R0t)
+    Mrot = Rt @ ball_form(R0m, R0r, ctx)
+    s = _col_from([(Mrot.entry(2, 1) - Mrot.entry(1, 2)).scale(0.5), (Mrot.entry(0, 2) - Mrot.entry(2, 0)).scale(0.5),
+                   (Mrot.entry(1, 0) - Mrot.entry(0, 1)).scale(0.5)])
+    t = s.T() @ s  # sin²θ
+    from lyapforce.plant.proof6 import COS_THETA_MIN
+
+    cos_t = (Mrot.entry(0, 0) + Mrot.entry(1, 1) + Mrot.entry(2, 2) - 1.0).scale(0.5)
+    cmid, crad = cos_t.enclosure_parts()
+    c_lo = _dn(cmid[0, 0] - crad[0, 0])
+    ctx.ok &= c_lo > COS_THETA_MIN  # the branch θ < π/2 of θ = asin|s| is proved
+    t_max = float(np.nextafter(1.0 - COS_THETA_MIN * COS_THETA_MIN * (1 - 2.0**-40), 2.0))
+    g = series_of(t, ASINC, 0, t_max)
+    phi = g.times(s)
+    u = phi.T() @ phi
+    cu = series_of(u, JLINV_C, 0)
+    dcu = series_of(u, JLINV_C, 1)
+    K = phi.skew()
+    K2 = K @ K
+    Li = cu.times(K2) + K.scale(-0.5) + eye
+    A = Li @ Jw  # ∂φ/∂q, 3×n
+    Jx = _vstack(Jv, A.scale(L))
+    x = _vstack(pf, phi.scale(L))
+    dJx = []
+    for k in range(n):
+        wk = A.col(k)
+        Wk = wk.skew()
+        dLi = Wk.scale(-0.5) + (dcu.times(phi.T() @ wk).scale(2.0)).times(K2) + cu.times(Wk @ K + K @ Wk)
+        dJx.append(_vstack(dJv[k], (dLi @ Jw + Li @ dJw[k]).scale(L)))
+    Jxinv = Jx.inv()
+    Jit = Jxinv.T()
+    B = (Jit @ M) @ Jxinv
+    D = []
+    for i in range(6):
+        a = [Jxinv.entry(k, i) for k in range(n)]
+        dJ = a[0].times(dJx[0])
+        dMx = a[0].times(dM[0])
+        for k in range(1, n):
+            dJ = dJ + a[k].times(dJx[k])
+            dMx = dMx + a[k].times(dM[k])
+        Kf = (B @ dJ) @ Jxinv
+        D.append((Jit @ dMx) @ Jxinv - Kf - Kf.T())
+    return {"ctx": ctx, "x": x, "phi": phi, "J": _vstack(Jv, Jw), "Jx": Jx, "M": M, "B": B, "Jxinv": Jxinv,
+            "dJx": dJx, "dM": dM, "D": D}
