@@ -10,7 +10,7 @@ boxes of an all-revolute 6-joint chain, the second-order forms in six variables
   ``∂J_{ω,k}/∂q_m = z_m × z_k`` when joint ``m`` supports joint ``k`` (else 0);
 * the coordinates of :mod:`lyapforce.plant.operational`: ``M = R R₀ᵀ``,
   ``s = vee(M − Mᵀ)/2``, ``φ = g(|s|²) s`` with ``g(t) = asin(√t)/√t``,
-  ``J_l(φ)⁻¹ = I − ½[φ]_× + c(|φ|²)[φ]_×²`` (the series of :mod:`lyapforce.plant.proof6`),
+  ``J_l(φ)⁻¹ = I − ½[φ]_× + c(|φ|²)[φ]_×²`` (the series of :mod:`lyapforce.plant.so3series`),
   ``x = (p, L φ)``, ``J_x = (J_v; L J_l⁻¹ J_ω)`` and
   ``∂J_x/∂q_k = (∂J_v/∂q_k; L(∂J_l⁻¹/∂q_k J_ω + J_l⁻¹ ∂J_ω/∂q_k))`` with
   ``∂J_l⁻¹/∂q_k = −½[w_k]_× + 2c'(u)(φ·w_k)[φ]_×² + c(u)([w_k]_×[φ]_× + [φ]_×[w_k]_×)``,
@@ -50,6 +50,7 @@ import numpy as np
 from flint import arb, arb_mat, fmpq
 
 from lyapforce.plant.mrforms import BForm, Ctx, _dn, _np_skew, _up, _upn, mr_of
+from lyapforce.plant.so3series import COS_THETA_MIN, asinc_coeffs, jlinv_coeffs
 
 __all__ = ["forms6_batch", "series_of", "ball_form", "ASINC", "JLINV_C"]
 
@@ -108,19 +109,15 @@ class _Series:
 
 
 def _asinc_series(t_max: float) -> _Series:
-    from lyapforce.plant.proof6 import _asinc_coeffs
-
     del t_max  # the domain is checked by the caller; the tails are bounded where they are used
     n = 60  # the tail at t = 1/2 is below 1e-16 of the sum
-    cs = _asinc_coeffs(n + 1)
+    cs = asinc_coeffs(n + 1)
     last = cs[-1]
     return _Series(cs[:-1], lambda: arb(fmpq(last.numerator, last.denominator)), lambda: arb(1))
 
 
 def _jlinv_series() -> _Series:
-    from lyapforce.plant.proof6 import _jlinv_coeffs
-
-    return _Series(_jlinv_coeffs(20), lambda: 1 / arb.pi() ** 2, lambda: 1 / (4 * arb.pi() ** 2))
+    return _Series(jlinv_coeffs(20), lambda: 1 / arb.pi() ** 2, lambda: 1 / (4 * arb.pi() ** 2))
 
 
 ASINC = "asinc"
@@ -325,8 +322,6 @@ def _forms6(ev, qc: np.ndarray, h: np.ndarray, R0t: arb_mat, L: float) -> dict: 
     s = _col_from([(Mrot.entry(2, 1) - Mrot.entry(1, 2)).scale(0.5), (Mrot.entry(0, 2) - Mrot.entry(2, 0)).scale(0.5),
                    (Mrot.entry(1, 0) - Mrot.entry(0, 1)).scale(0.5)])
     t = s.T() @ s  # sin²θ
-    from lyapforce.plant.proof6 import COS_THETA_MIN
-
     cos_t = (Mrot.entry(0, 0) + Mrot.entry(1, 1) + Mrot.entry(2, 2) - 1.0).scale(0.5)
     cmid, crad = cos_t.enclosure_parts()
     c_lo = _dn(cmid[0, 0] - crad[0, 0])

@@ -62,7 +62,6 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
-from functools import cache
 from typing import Any
 
 import numpy as np
@@ -100,37 +99,19 @@ from lyapforce.plant.proof import (
     _worst_case,
     check_budget,
 )
+from lyapforce.plant.so3series import COS_THETA_MIN, asinc_coeffs, jlinv_coeffs
 from lyapforce.runtime.options import merged_options
 from lyapforce.spec import PoseBox
 
 __all__ = ["PoseEnclosure", "PoseEvaluator", "enclose_pose", "inverse_enclosure", "rotation_log",
            "left_jacobian_inv_enclosure", "proven_pose_bounds", "COS_THETA_MIN"]
 
-#: ``cos θ`` must be proved above this over a joint box for its φ to be enclosed (θ < 84°).
-COS_THETA_MIN = 0.1
 _SERIES_TERMS = 16  # terms of the J_l⁻¹ coefficient series (tail < 1e-20 for θ < π/2)
 
 
 # --------------------------------------------------------------------------- series with tails
-@cache
-def _asinc_coeffs(n: int) -> tuple[Fraction, ...]:
-    """``c_k = C(2k, k) / (4^k (2k + 1))``, ``k = 0..n`` (asin(√t)/√t = Σ c_k t^k)."""
-    out, c = [], Fraction(1)
-    for k in range(n + 1):
-        if k:
-            c = c * Fraction((2 * k) * (2 * k - 1), 4 * k * k)
-        out.append(c / (2 * k + 1))
-    return tuple(out)
-
-
-@cache
-def _jlinv_coeffs(n: int) -> tuple[Fraction, ...]:
-    """``a_j = |B_{2j+2}| / (2j + 2)!``, ``j = 0..n-1`` (c(θ²) = Σ a_j θ^{2j})."""
-    out = []
-    for j in range(n):
-        b = fmpq.bernoulli(2 * j + 2)
-        out.append(abs(Fraction(int(b.p), int(b.q))) / math.factorial(2 * j + 2))
-    return tuple(out)
+_asinc_coeffs = asinc_coeffs
+_jlinv_coeffs = jlinv_coeffs
 
 
 def _poly(coeffs: tuple[Fraction, ...], t: arb, deriv: bool) -> arb:
