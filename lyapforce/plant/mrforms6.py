@@ -207,7 +207,7 @@ def _zeros(r: int, c: int, ctx: Ctx) -> BForm:
     return BForm.const(np.zeros((r, c)), ctx)
 
 
-def forms6_batch(ev, qc: np.ndarray, h: np.ndarray, R0t: arb_mat, L: float) -> dict:  # noqa: ANN001 - ChainEvaluator
+def forms6_batch(ev, qc: np.ndarray, h: np.ndarray, R0t: arb_mat, L: float, *, full: bool = True) -> dict:  # noqa: ANN001
     """The forms of the module docstring over a batch of joint boxes of a 6-joint chain.
 
     Parameters
@@ -222,6 +222,9 @@ def forms6_batch(ev, qc: np.ndarray, h: np.ndarray, R0t: arb_mat, L: float) -> d
         ``R₀ᵀ`` (a ball enclosing the exact rotation).
     L : float
         The length scale, m (exact).
+    full : bool
+        False: ``x`` and ``phi`` only (the kinematics and the log; for the proofs that faces
+        of a joint box map outside the pose box).
 
     Returns
     -------
@@ -237,10 +240,26 @@ def forms6_batch(ev, qc: np.ndarray, h: np.ndarray, R0t: arb_mat, L: float) -> d
     # values leave the range the rounding bounds cover, Ctx.check), so the floating-point
     # warnings say nothing more.
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        return _forms6(ev, qc, h, R0t, L)
+        return _forms6(ev, qc, h, R0t, L, full)
 
 
-def _forms6(ev, qc: np.ndarray, h: np.ndarray, R0t: arb_mat, L: float) -> dict:  # noqa: ANN001
+def _log_forms(Rt: BForm, R0t: arb_mat, ctx: Ctx) -> BForm:
+    """``φ = g(|s|²) s`` of ``R R₀ᵀ`` (3×1); boxes where ``cos θ > COS_THETA_MIN`` is not proved are
+    marked not enclosed."""
+    R0m, R0r = mr_of(R0t)
+    Mrot = Rt @ ball_form(R0m, R0r, ctx)
+    s = _col_from([(Mrot.entry(2, 1) - Mrot.entry(1, 2)).scale(0.5), (Mrot.entry(0, 2) - Mrot.entry(2, 0)).scale(0.5),
+                   (Mrot.entry(1, 0) - Mrot.entry(0, 1)).scale(0.5)])
+    t = s.T() @ s  # sin²θ
+    cos_t = (Mrot.entry(0, 0) + Mrot.entry(1, 1) + Mrot.entry(2, 2) - 1.0).scale(0.5)
+    cmid, crad = cos_t.enclosure_parts()
+    c_lo = _dn(cmid[0, 0] - crad[0, 0])
+    ctx.ok &= c_lo > COS_THETA_MIN  # the branch θ < π/2 of θ = asin|s| is proved
+    t_max = float(np.nextafter(1.0 - COS_THETA_MIN * COS_THETA_MIN * (1 - 2.0**-40), 2.0))
+    return series_of(t, ASINC, 0, t_max).times(s)
+
+
+def _forms6(ev, qc: np.ndarray, h: np.ndarray, R0t: arb_mat, L: float, full: bool) -> dict:  # noqa: ANN001
     """:func:`forms6_batch`'s evaluation."""
     c = ev.c
     n = c.n
@@ -270,6 +289,9 @@ def _forms6(ev, qc: np.ndarray, h: np.ndarray, R0t: arb_mat, L: float) -> dict: 
     f = c.frame_joint
     pf = ow[f] + Rw[f] @ np.asarray(c.p_frame, dtype=float).reshape(3, 1)
     Rt = Rw[f] @ np.asarray(c.R_frame, dtype=float)
+    if not full:
+        phi = _log_forms(Rt, R0t, ctx)
+        return {"ctx": ctx, "x": _vstack(pf, phi.scale(L)), "phi": phi}
 
     def point_jacobian(a: BForm, body: int) -> BForm:
         return BForm.hstack([W[k] @ (a - ow[k]) if k in sup[body] else None for k in range(n)], ctx)
@@ -317,18 +339,7 @@ def _forms6(ev, qc: np.ndarray, h: np.ndarray, R0t: arb_mat, L: float) -> dict: 
             dM[m] = term if dM[m] is None else dM[m] + term
     dM = [_zeros(n, n, ctx) if d is None else d for d in dM]
     # -- the coordinates: φ = log(R R₀ᵀ), J_l(φ)⁻¹, x, J_x and its partials
-    R0m, R0r = mr_of(R0t)
-    Mrot = Rt @ ball_form(R0m, R0r, ctx)
-    s = _col_from([(Mrot.entry(2, 1) - Mrot.entry(1, 2)).scale(0.5), (Mrot.entry(0, 2) - Mrot.entry(2, 0)).scale(0.5),
-                   (Mrot.entry(1, 0) - Mrot.entry(0, 1)).scale(0.5)])
-    t = s.T() @ s  # sin²θ
-    cos_t = (Mrot.entry(0, 0) + Mrot.entry(1, 1) + Mrot.entry(2, 2) - 1.0).scale(0.5)
-    cmid, crad = cos_t.enclosure_parts()
-    c_lo = _dn(cmid[0, 0] - crad[0, 0])
-    ctx.ok &= c_lo > COS_THETA_MIN  # the branch θ < π/2 of θ = asin|s| is proved
-    t_max = float(np.nextafter(1.0 - COS_THETA_MIN * COS_THETA_MIN * (1 - 2.0**-40), 2.0))
-    g = series_of(t, ASINC, 0, t_max)
-    phi = g.times(s)
+    phi = _log_forms(Rt, R0t, ctx)
     u = phi.T() @ phi
     cu = series_of(u, JLINV_C, 0)
     dcu = series_of(u, JLINV_C, 1)

@@ -62,6 +62,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
+from functools import cache
 from typing import Any
 
 import numpy as np
@@ -114,12 +115,18 @@ _asinc_coeffs = asinc_coeffs
 _jlinv_coeffs = jlinv_coeffs
 
 
+@cache
+def _arb_coeffs(coeffs: tuple[Fraction, ...], deriv: bool) -> tuple[arb, ...]:
+    """The coefficients (of the derivative) as exact balls, highest degree first (converted once)."""
+    cs = [k * c for k, c in enumerate(coeffs)][1:] if deriv else list(coeffs)
+    return tuple(arb(fmpq(c.numerator, c.denominator)) for c in reversed(cs))
+
+
 def _poly(coeffs: tuple[Fraction, ...], t: arb, deriv: bool) -> arb:
     """``Σ c_k t^k`` (or its derivative) at a ball, Horner, exact rational coefficients."""
-    cs = [k * c for k, c in enumerate(coeffs)][1:] if deriv else list(coeffs)
     acc = arb(0)
-    for c in reversed(cs):
-        acc = acc * t + arb(fmpq(c.numerator, c.denominator))
+    for c in _arb_coeffs(coeffs, deriv):
+        acc = acc * t + c
     return acc
 
 
@@ -568,26 +575,47 @@ class _Arm6Plant:
         stack = [(a0, b0)]
         min_w = 1e-6 * float(np.max(hi - lo))
         while stack:
-            a, b = stack.pop()
-            self.face_pieces += 1
-            if self._misses(a, b):
-                continue
-            if time.perf_counter() > deadline:
-                return False
-            w = b - a
-            w[k] = 0.0
-            j = int(np.argmax(w))
-            if w[j] < min_w:
-                q = 0.5 * (a + b)
-                self.face_hit = (k, q, self.arm.coords(q))
-                return False
-            m = 0.5 * (a[j] + b[j])
-            b1, a2 = b.copy(), a.copy()
-            b1[j] = m
-            a2[j] = m
-            stack.append((a, b1))
-            stack.append((a2, b))
+            batch = [stack.pop() for _ in range(min(len(stack), BATCH if self.batched else 1))]
+            self.face_pieces += len(batch)
+            for (a, b), miss in zip(batch, self._misses_many(batch), strict=True):
+                if miss:
+                    continue
+                if time.perf_counter() > deadline:
+                    return False
+                w = b - a
+                w[k] = 0.0
+                j = int(np.argmax(w))
+                if w[j] < min_w:
+                    q = 0.5 * (a + b)
+                    self.face_hit = (k, q, self.arm.coords(q))
+                    return False
+                m = 0.5 * (a[j] + b[j])
+                b1, a2 = b.copy(), a.copy()
+                b1[j] = m
+                a2[j] = m
+                stack.append((a, b1))
+                stack.append((a2, b))
         return True
+
+    def _misses_many(self, pieces: list[tuple[np.ndarray, np.ndarray]]) -> list[bool]:
+        """:meth:`_misses` of each piece: with ``batched``, ``x`` in second-order forms of all of
+        them at once (:func:`lyapforce.plant.mrforms6.forms6_batch`, ``full=False``); a piece
+        whose forms fail is decided by the ball enclosure."""
+        if not self.batched:
+            return [self._misses(a, b) for a, b in pieces]
+        from lyapforce.plant import mrforms, mrforms6
+
+        lo = np.array([p[0] for p in pieces], dtype=float).T
+        hi = np.array([p[1] for p in pieces], dtype=float).T
+        qc = 0.5 * (lo + hi)
+        h = mrforms.half_widths(lo, hi, qc)
+        out = mrforms6.forms6_batch(self.pe.ev, qc, h, self.pe.R0t, float(self.arm.L), full=False)
+        xm, xr = out["x"].enclosure_parts()
+        xm, xr = xm[:, 0], xr[:, 0]
+        good = out["ctx"].ok & np.all(np.isfinite(xm) & np.isfinite(xr), axis=0)
+        x_lo, x_hi = mrforms._dn(xm - xr), mrforms._upn(xm + xr)
+        miss = np.any((x_hi < self.w_lo[:, None]) | (x_lo > self.w_hi[:, None]), axis=0)
+        return [bool(miss[n]) if good[n] else self._misses(a, b) for n, (a, b) in enumerate(pieces)]
 
     def root_boxes(self, deadline: float) -> list[tuple[np.ndarray, np.ndarray]]:
         """``[Q0]``: a joint box whose twelve faces map outside the pose box (hypothesis (i)),
