@@ -600,7 +600,7 @@ class Task:
         _set(self, "position", _vec3("task.position", self.position))
         _set(self, "force", _checked(self, "task", "force", unit="N"))
         if self.orientation is not None:
-            _set(self, "orientation", _vec3("task.orientation", self.orientation))
+            _set(self, "orientation", _rotation_vector("task.orientation", _vec3("task.orientation", self.orientation)))
 
 
 # --------------------------------------------------------------------------- limits
@@ -857,8 +857,8 @@ class Workspace:
         does not close within a job's budget on a task-sized pose box.
     reference_orientation : (3,) float, optional
         6-DOF arms only (``[robot] dof = 6``): R₀, the nominal tool orientation in the base
-        frame as a rotation vector, rad (tool pointing down: [3.141592653589793, 0, 0]). Any
-        finite vector; the ‖φ‖ < π rule applies to φ and φ_d, never to R₀. Default (0, 0, 0).
+        frame as a rotation vector, rad (tool pointing down: [3.141592653589793, 0, 0]), of
+        norm ≤ π (a larger one, most likely degrees, is refused). Default (0, 0, 0).
     orientation_box : list of three [min, max], optional
         6-DOF arms only: the box of the components of φ (R = exp([φ]×) R₀), rad, over which
         B is bounded; every φ of it must have ‖φ‖ < π − 0.001. Default [[0, 0], [0, 0], [0, 0]].
@@ -977,6 +977,24 @@ def _box3(field_name: str, value: Any) -> Box3:
     return tuple(out)  # type: ignore[return-value]
 
 
+#: How far past π the norm of a rotation vector given as R₀ or φ_d may reach, rad: room for π
+#: rounded up (3.1416); anything larger is not the rotation vector of a rotation.
+ROTATION_NORM_SLACK = 1e-3
+
+
+def _rotation_vector(field_name: str, value: Vec3) -> Vec3:
+    """A rotation vector, rad, of norm <= π: a larger one is refused (most likely degrees)."""
+    norm = math.sqrt(sum(v * v for v in value))
+    if norm > math.pi + ROTATION_NORM_SLACK:
+        raise SpecError(
+            field_name,
+            f"({', '.join(f'{v:g}' for v in value)}) has norm {norm:.6g}, but this is a rotation vector "
+            "in radians, of norm ≤ π (3.14159; its direction the axis, its norm the angle): did you give "
+            "degrees? (180° about x is [3.141592653589793, 0, 0].)",
+        )
+    return value
+
+
 #: Default characteristic length L of the orientation coordinates L·φ, m.
 DEFAULT_LENGTH_SCALE = 0.1
 #: How close ‖φ‖ may come to π on an orientation box, rad: the rotation vector's log map is
@@ -995,8 +1013,8 @@ class OperationalCoordinates:
     Parameters
     ----------
     reference_orientation : (3,) float
-        R₀ as a rotation vector in the base frame, rad (tool pointing down: (π, 0, 0)). Any
-        finite vector: the ‖φ‖ < π rule applies to φ, never to R₀.
+        R₀ as a rotation vector in the base frame, rad (tool pointing down: (π, 0, 0)), of
+        norm ≤ π (a larger one, most likely degrees, is refused).
     length_scale : float
         L, m (> 0; default 0.1).
     """
@@ -1005,7 +1023,8 @@ class OperationalCoordinates:
     length_scale: float = _within(0.0, exclusive=True, default=DEFAULT_LENGTH_SCALE)
 
     def __post_init__(self) -> None:
-        _set(self, "reference_orientation", _vec3("workspace.reference_orientation", self.reference_orientation))
+        r0 = _vec3("workspace.reference_orientation", self.reference_orientation)
+        _set(self, "reference_orientation", _rotation_vector("workspace.reference_orientation", r0))
         rng = field_range(OperationalCoordinates, "length_scale")
         assert rng is not None
         _set(self, "length_scale", rng.check("workspace.length_scale", self.length_scale, unit="m"))

@@ -204,6 +204,17 @@ def test_cli_dof6_bad_input_names_the_flag_and_exits_2(extra: list[str], flag: s
     assert "Traceback" not in r.output
 
 
+def test_cli_reference_orientation_in_degrees_is_refused() -> None:
+    args = list(ARGS)
+    args[args.index("--reference-orientation") + 1] = "180,0,0"
+    r = runner.invoke(app, args)
+    assert r.exit_code == 2, r.output
+    assert r.stderr.startswith("error: --reference-orientation: (180, 0, 0) has norm 180, "), r.stderr
+    assert "rotation vector in radians, of norm ≤ π" in r.stderr and "did you give degrees?" in r.stderr
+    doc = json.loads(runner.invoke(app, [*args, "--json"]).stdout)
+    assert doc["error"]["field"] == "--reference-orientation" and doc["exit_code"] == 2
+
+
 def test_cli_dof6_a_box_one_branch_cannot_cover_is_refused() -> None:
     """A position box reaching 1.2 m from the base (beyond the UR5's 0.85 m reach) on a named
     branch: exit 2 naming the pose and the branch."""

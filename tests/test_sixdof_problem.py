@@ -127,9 +127,33 @@ def test_orientation_box_limit_on_both_sides_of_pi() -> None:
     with pytest.raises(SpecError) as info:
         problem_from_dict(_six(workspace={"orientation_box": [[0.0, outside], [0.0, 0.0], [0.0, 0.0]]}))
     assert info.value.field == "workspace.orientation_box"
-    # R₀ itself may be anything (the rule is for φ and φ_d)
-    far = problem_from_dict(_six(workspace={"reference_orientation": [3.0, 2.0, 1.0]}))
-    assert far.pose_box().coordinates.reference_orientation == (3.0, 2.0, 1.0)
+    # R₀ is any rotation vector of norm ≤ π (the |φ| < π − 1e-3 rule is for φ and φ_d)
+    far = problem_from_dict(_six(workspace={"reference_orientation": [2.0, 2.0, 1.0]}))
+    assert far.pose_box().coordinates.reference_orientation == (2.0, 2.0, 1.0)
+
+
+@pytest.mark.parametrize(("table", "key"), [("workspace", "reference_orientation"), ("task", "orientation")])
+def test_a_rotation_vector_beyond_pi_is_refused_as_likely_degrees(table: str, key: str) -> None:
+    with pytest.raises(SpecError) as info:
+        problem_from_dict(_six(**{table: {key: [180.0, 0.0, 0.0]}}))
+    assert info.value.field == f"{table}.{key}"
+    assert "rotation vector in radians, of norm ≤ π" in info.value.message
+    assert "did you give degrees?" in info.value.message
+    # π itself (the example's R₀, tool pointing down) and π rounded up to 3.1416 are taken
+    for r0 in ([math.pi, 0.0, 0.0], [3.1416, 0.0, 0.0]):
+        ok = problem_from_dict(_six(workspace={"reference_orientation": r0}))
+        assert ok.pose_box().coordinates.reference_orientation == tuple(r0)
+
+
+def test_tune_refuses_a_reference_orientation_in_degrees(tmp_path: Path) -> None:
+    text = EXAMPLE.read_text(encoding="utf-8")
+    line = next(s for s in text.splitlines() if s.startswith("reference_orientation"))
+    path = tmp_path / "degrees.toml"
+    path.write_text(text.replace(line, "reference_orientation = [180.0, 0.0, 0.0]"), encoding="utf-8")
+    r = runner.invoke(app, ["tune", str(path)])
+    assert r.exit_code == 2, r.output
+    assert r.stderr.startswith("error: workspace.reference_orientation: (180, 0, 0) has norm 180, "), r.stderr
+    assert "rotation vector in radians, of norm ≤ π" in r.stderr and "did you give degrees?" in r.stderr
 
 
 @pytest.mark.parametrize("over", [

@@ -172,7 +172,7 @@ class BoxFlags:
     e_max: Annotated[float | None, typer.Option("--e-max", help="Error radius e_max of (28), m (> 0).")] = None
     branch: Annotated[str | None, typer.Option("--branch", help=BRANCH_HELP)] = None
     reference_orientation: Annotated[str | None, typer.Option("--reference-orientation", help="--dof 6: R0, the nominal tool orientation as a rotation vector "
-        "RX,RY,RZ in the base frame, rad (tool pointing down: 3.14159,0,0; default 0,0,0).")] = None
+        "RX,RY,RZ in the base frame, rad, of norm <= pi (tool pointing down: 3.14159,0,0; default 0,0,0).")] = None
     orientation_box: Annotated[str | None, typer.Option("--orientation-box", help="--dof 6: box A0:A1,B0:B1,C0:C1 of the components of phi, rad, where "
         "R = exp([phi]x) R0 (default 0:0,0:0,0:0: the orientation held at R0); every phi of it must have "
         "|phi| < pi.")] = None
