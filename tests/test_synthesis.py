@@ -28,8 +28,8 @@ from lyapforce.derivation.results import numeric_forms
 from lyapforce.derivation.symbolic import derive
 from lyapforce.gains import _conic as conic
 from lyapforce.gains import synthesis as syn
-from lyapforce.tolerances import SYNTHESIS_BISECTION_RTOL, SYNTHESIS_LMI_MARGIN
 from lyapforce.status import solver_status_text
+from lyapforce.tolerances import SYNTHESIS_BISECTION_RTOL, SYNTHESIS_LMI_MARGIN
 
 EXAMPLES = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples"
 
