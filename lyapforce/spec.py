@@ -972,7 +972,7 @@ def _box3(field_name: str, value: Any) -> Box3:
             raise SpecError(field_name, f"interval {i + 1} must be [min, max], got {got(row)}.")
         lo, hi = _finite(field_name, pair[0]), _finite(field_name, pair[1])
         if lo > hi:
-            raise SpecError(field_name, f"inverted interval of φ_{i + 1}: min {lo!r} > max {hi!r}; swap them.")
+            raise SpecError(field_name, f"inverted interval of φ{'₁₂₃'[i]}: min {lo!r} > max {hi!r}; swap them.")
         out.append((lo, hi))
     return tuple(out)  # type: ignore[return-value]
 
@@ -1060,7 +1060,7 @@ class PoseBox:
         for i in range(3):
             if lo[i] > hi[i]:
                 raise SpecError("workspace.orientation_box",
-                                f"inverted interval of φ_{i + 1}: min {lo[i]!r} > max {hi[i]!r}; swap them.")
+                                f"inverted interval of φ{'₁₂₃'[i]}: min {lo[i]!r} > max {hi[i]!r}; swap them.")
         far = [lo[i] if abs(lo[i]) >= abs(hi[i]) else hi[i] for i in range(3)]
         reach = math.sqrt(sum(v * v for v in far))
         if reach >= math.pi - PI_MARGIN:

@@ -204,6 +204,27 @@ def test_cli_dof6_bad_input_names_the_flag_and_exits_2(extra: list[str], flag: s
     assert "Traceback" not in r.output
 
 
+@pytest.mark.parametrize(("box", "words"), [
+    ("0.05:-0.05,-0.05:0.05,-0.05:0.05", "inverted φ₁ interval '0.05:-0.05': MIN > MAX"),
+    ("-0.05:0.05,0.05:-0.05,-0.05:0.05", "inverted φ₂ interval '0.05:-0.05'"),
+    ("-0.05:0.05,-0.05:0.05,a:0.05", "'a' in the φ₃ interval is not a number"),
+    ("-0.05:0.05,-0.05:0.05", "expected three intervals A0:A1,B0:B1,C0:C1 (rad), got 2"),
+])
+def test_cli_orientation_box_errors_name_the_phi_component(box: str, words: str) -> None:
+    r = runner.invoke(app, [*ARGS[:ARGS.index("--orientation-box")], f"--orientation-box={box}",
+                            *ARGS[ARGS.index("--orientation-box") + 2:]])
+    assert r.exit_code == 2, r.output
+    assert r.stderr.startswith(f"error: --orientation-box: {words}"), r.stderr
+    assert " x interval" not in r.stderr and "(metres)" not in r.stderr
+
+
+def test_cli_position_box_errors_keep_x_y_z() -> None:
+    args = list(ARGS)
+    args[args.index("--workspace") + 1] = "0.46:0.38,-0.05:0.05,0.12:0.18"
+    r = runner.invoke(app, args)
+    assert r.exit_code == 2 and r.stderr.startswith("error: --workspace: inverted x interval '0.46:0.38'"), r.stderr
+
+
 def test_cli_reference_orientation_in_degrees_is_refused() -> None:
     args = list(ARGS)
     args[args.index("--reference-orientation") + 1] = "180,0,0"

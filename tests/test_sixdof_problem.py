@@ -102,6 +102,8 @@ def test_six_dof_defaults_are_filled_and_stated() -> None:
     ({"workspace": {"orientation_box": [[-2.5, 2.5], [-2.0, 2.0], [0.0, 0.0]]}}, "workspace.orientation_box", "|φ|"),
     ({"workspace": {"orientation_box": [[-1.0, 1.0], [0.0, 0.0]]}}, "workspace.orientation_box", "three"),
     ({"workspace": {"orientation_box": [[0.1, -0.1], [0.0, 0.0], [0.0, 0.0]]}}, "workspace.orientation_box", "swap"),
+    ({"workspace": {"orientation_box": [[0.0, 0.0], [0.1, -0.1], [0.0, 0.0]]}}, "workspace.orientation_box",
+     "inverted interval of φ₂: min 0.1 > max -0.1"),
     ({"workspace": {"length_scale": 0.0}}, "workspace.length_scale", ">"),
     ({"workspace": {"length_scale": -0.1}}, "workspace.length_scale", ">"),
     ({"workspace": {"reference_orientation": [math.pi, 0.0]}}, "workspace.reference_orientation", "three"),

@@ -89,10 +89,25 @@ BRANCH_HELP = (
 )
 
 
-def parse_workspace(text: str) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+#: The components of φ, as messages name them (the problem file's errors too).
+PHI_COMPONENTS = ("φ₁", "φ₂", "φ₃")
+
+
+def parse_workspace(text: str, *, axes: tuple[str, str, str] = ("x", "y", "z"),
+                    form: str = "XMIN:XMAX,YMIN:YMAX,ZMIN:ZMAX (metres)",
+                    ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
     """Parse ``XMIN:XMAX,YMIN:YMAX,ZMIN:ZMAX`` (metres) into ``(lower, upper)``.
 
     Nothing is evaluated: each bound must be a plain decimal number.
+
+    Parameters
+    ----------
+    text : str
+        The three intervals.
+    axes : tuple of str
+        The components' names in messages (``x``, ``y``, ``z`` of a position box).
+    form : str
+        The expected form, for a message about the number of intervals.
 
     Raises
     ------
@@ -103,11 +118,11 @@ def parse_workspace(text: str) -> tuple[tuple[float, float, float], tuple[float,
     if len(parts) != 3:
         raise SpecError(
             "--workspace",
-            f"expected three intervals XMIN:XMAX,YMIN:YMAX,ZMIN:ZMAX (metres), got {len(parts)} in {text!r}.",
+            f"expected three intervals {form}, got {len(parts)} in {text!r}.",
         )
     lo: list[float] = []
     hi: list[float] = []
-    for axis, part in zip("xyz", parts, strict=True):
+    for axis, part in zip(axes, parts, strict=True):
         ends = part.split(":")
         if len(ends) != 2:
             raise SpecError("--workspace", f"interval for {axis} must be MIN:MAX, got {part!r}.")
@@ -385,11 +400,12 @@ def _six_dof_flags(box: BoxFlags, dws: Workspace, dof: int | None,
 
 
 def parse_intervals(option: str, text: str) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-    """``A0:A1,B0:B1,C0:C1`` into ``(lower, upper)``; errors name ``option``."""
+    """``A0:A1,B0:B1,C0:C1`` (rad, the components φ₁, φ₂, φ₃ of φ) into ``(lower, upper)``;
+    errors name ``option`` and the component."""
     try:
-        return parse_workspace(text)
+        return parse_workspace(text, axes=PHI_COMPONENTS, form="A0:A1,B0:B1,C0:C1 (rad)")
     except SpecError as exc:
-        raise SpecError(option, exc.message.replace("XMIN:XMAX,YMIN:YMAX,ZMIN:ZMAX (metres)", "A0:A1,B0:B1,C0:C1 (rad)")) from None
+        raise SpecError(option, exc.message) from None
 
 
 def _bounds6(
