@@ -136,6 +136,19 @@ def test_simulate_cli_json_on_the_six_dof_problem(tmp_path: Path) -> None:
     assert v_row.split()[-1] == "yes"  # certified gains, the paper's law, continuous time: V is judged
 
 
+@pytest.mark.parametrize(("flags", "field"), [
+    (["--scenario", "setpoint"], "--scenario"),
+    (["--integrator", "semi-implicit"], "--integrator"),
+    (["--scenario", "setpoint", "--integrator", "semi-implicit"], "--scenario"),
+])
+def test_simulate_json_error_names_the_flag_not_offered_at_m6(flags: list[str], field: str) -> None:
+    r = CliRunner().invoke(app, ["simulate", str(EXAMPLE), *flags, "--json"])
+    assert r.exit_code == 2, r.output
+    doc = json.loads(r.stdout)
+    assert doc["error"]["field"] == field
+    assert doc["error"]["message"].startswith(field) and "not offered for a 6-DOF problem yet" in doc["error"]["message"]
+
+
 # ------------------------------------------------------------------ full compensation (9)+(11) at m = 6
 def test_jacobian_x_dot_qd_against_finite_differences() -> None:
     """J̇_x q̇ of Arm6 against a central difference of J_x along q̇ (rtol 1e-7: the difference's error)."""

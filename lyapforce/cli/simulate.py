@@ -413,7 +413,7 @@ def _simulate_six_dof(prob: Problem, flags: Overrides, refused: list[str], run: 
         fail(f"{', '.join(refused)}: not offered for a 6-DOF problem yet (the 6-joint simulation runs the "
              "paper's law (16) or full compensation (9)+(11), the contact or unplanned scenario, RK4, its "
              "digital loop with a filtered and delayed force sensor but no sensor noise); "
-             f"drop {'it' if len(refused) == 1 else 'them'}.")
+             f"drop {'it' if len(refused) == 1 else 'them'}.", field=refused[0].split()[0])
     if duration is not None:
         duration = positive_number("--duration", duration, unit="s")
     T = prob.simulation.sample_period if sample_period is None else sample_period
