@@ -18,6 +18,7 @@ __all__ = [
     "Engine",
     "ErrorKind",
     "solver_status_text",
+    "solve_counts_text",
 
     "Described",
     "BoundsKind",
@@ -60,6 +61,26 @@ def solver_status_text(status: str) -> str:
     """Words for a solver status code (``"user_limit"`` → "stopped at its iteration or time
     limit"); an unknown code is returned as given, quoted."""
     return SOLVER_STATUS_TEXT.get(status, repr(status))
+
+
+def solve_counts_text(counts: dict[str, int]) -> str:
+    """How many solves ended with each status, count first, in words:
+    ``"39 solved, 14 proved infeasible"``.
+
+    Parameters
+    ----------
+    counts : dict of str to int
+        Solves by status code (``SolveStats.status_counts``).
+
+    Returns
+    -------
+    str
+        The statuses in the order of :data:`SOLVER_STATUS_TEXT` (solved first), unknown codes
+        last; ``""`` when ``counts`` is empty.
+    """
+    order = {code: i for i, code in enumerate(SOLVER_STATUS_TEXT)}
+    codes = sorted(counts, key=lambda c: (order.get(c, len(order)), c))
+    return ", ".join(f"{counts[c]} {solver_status_text(c)}" for c in codes)
 
 
 #: The sampled estimate's hint to prove the bounds (3-coordinate problems) …

@@ -203,7 +203,10 @@ def test_repair_with_problem_file_text():
     res = run(["repair", POINT, *BAD, "--robustness", "1.2"])
     assert res.exit_code == 0, res.output
     assert "NOT certified" in res.stdout and "distance (l1" in res.stdout
-    assert "solves: " in res.stdout and "solved x" in res.stdout and "optimal" not in res.stdout
+    line = next(ln for ln in res.stdout.splitlines() if ln.startswith("solves: "))
+    # count first, then the status in words: "solves: 39 solved, 14 proved infeasible"
+    assert re.fullmatch(r"solves: \d+ solved(, \d+ [a-z ]+)*", line), line
+    assert " x" not in line and "optimal" not in res.stdout
 
 
 @pytest.mark.parametrize(

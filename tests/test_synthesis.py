@@ -403,6 +403,14 @@ def test_iteration_limit_is_a_solver_error_not_infeasibility(point_mass, opts):
         assert r.stats.status_counts.get("user_limit", 0) > 0
 
 
+def test_solve_counts_are_written_count_first_solved_first():
+    from lyapforce.status import solve_counts_text
+
+    counts = {"infeasible": 13, "optimal": 39, "user_limit": 1}
+    assert solve_counts_text(counts) == "39 solved, 13 proved infeasible, 1 stopped at its iteration or time limit"
+    assert solve_counts_text({}) == ""
+
+
 @pytest.mark.parametrize("status", ["infeasible_inaccurate", "solver_error"], ids=["infeasible-inacc", "solver-error"])
 def test_unproved_infeasibility_is_not_an_infeasible_error(point_mass, monkeypatch, status):
     p = point_mass

@@ -46,7 +46,7 @@ from lyapforce.spec import (
     positive_number,
     to_dict,
 )
-from lyapforce.status import BoundsKind, ErrorKind, solver_status_text
+from lyapforce.status import BoundsKind, ErrorKind, solve_counts_text, solver_status_text
 
 __all__ = [
     "guarded", "emit_json", "fail", "json_requested", "load_problem_arg", "output_path", "USAGE_ERROR", "INTERRUPTED",
@@ -935,7 +935,7 @@ def solver_lines(stats: Any, inaccurate: bool, what: str) -> list[str]:
         + f", solver time {stats.solver_time:.3g} s, wall {stats.wall_time:.3g} s",
     ]
     if stats.status_counts:
-        lines.append("solves: " + ", ".join(f"{solver_status_text(k)} x{v}" for k, v in stats.status_counts.items()))
+        lines.append(f"solves: {solve_counts_text(stats.status_counts)}")
     if inaccurate:
         lines.append(f"WARNING: the {what} rests on inaccurate or unresolved solves (it is still certified):")
     return lines + [f"  note: {n}" for n in stats.notes]

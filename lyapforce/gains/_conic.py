@@ -37,7 +37,7 @@ from lyapforce.errors import (
     SpecError,
 )
 from lyapforce.spec import GainLimits, PlantBounds
-from lyapforce.status import solver_status_text
+from lyapforce.status import solve_counts_text, solver_status_text
 from lyapforce.tolerances import (
     SOLVER_FEAS_TOL,
     SYNTHESIS_LMI_MARGIN,
@@ -515,7 +515,7 @@ class SolveCounter:
         if self.used_inaccurate:
             out.append(f"{self.used_inaccurate} solve(s) whose outcome was used were inaccurate (solved to reduced accuracy)")
         if self.unresolved:
-            what = ", ".join(f"{solver_status_text(k)} x{v}" for k, v in sorted(self.unresolved.items()))
+            what = solve_counts_text(self.unresolved)
             out.append(
                 f"bisection/sweep steps that ended with neither a solution nor a proof of infeasibility "
                 f"({what}) were treated as 'no certified design there' (conservative: the result is "
@@ -603,7 +603,7 @@ def inaccurate_hint(cnt: SolveCounter) -> str:
 def infeasible_or_raise(cnt: SolveCounter, diagnose: Callable[[], InfeasibleError]) -> SolverError:
     """The InfeasibleError of ``diagnose`` only when the decisive solve *proved* infeasibility."""
     if cnt.unresolved:
-        what = ", ".join(f"{solver_status_text(k)} x{v}" for k, v in sorted(cnt.unresolved.items()))
+        what = solve_counts_text(cnt.unresolved)
         return SolverError(
             f"{cnt.solver} found no design, but some solves ended with neither a solution nor a "
             f"proof of infeasibility ({what}), so no limit is blamed. Allow more iterations or "
