@@ -69,7 +69,9 @@ def test_a_continuous_problem_keeps_the_plain_verdict(continuous: Path) -> None:
     assert code == 0
     lines = out.splitlines()
     assert lines[0] == "verdict: CERTIFIED (exit code 0)"
-    assert "verdict: CERTIFIED" in lines  # the conditions' block, unchanged
+    # the verdict is printed once: without a digital loop the conditions' block does not repeat it
+    assert sum(ln.startswith("verdict:") for ln in lines) == 1 and "verdict: CERTIFIED" not in lines
+    assert "conditions (41)-(43), continuous time" not in out
     assert "digital loop" not in out and "not checked here" not in out
     code, out = _run(continuous, POINT_GAINS, "--json")
     doc = json.loads(out)

@@ -736,6 +736,19 @@ def test_prose(text: str, shown: str):
     assert prose(text) == shown
 
 
+def test_certificate_block_names_follow_m(html: str):
+    from lyapforce.presentation.format import certificate_block_name
+    from lyapforce.report.wording import block_description
+
+    assert certificate_block_name("Q38 (x) I3") == "Q₃₈ ⊗ I₃"
+    assert certificate_block_name("Q38 (x) I3", 6) == "Q₃₈ ⊗ I₆"
+    assert block_description("Q38 (x) I3", 6) == "bound of −dV/dt (38), (ẋ, e) block ⊗ I₆ at λ_M and Φ (12×12)"
+    assert block_description("P40_xe(lambda_max)", 6).endswith("B = λ_M I (12×12)")
+    assert block_description("k*P40_s(k=5000)", 6).endswith("(2×2)")
+    # a 3-coordinate report keeps ⊗ I₃ and 6×6
+    assert "<code>Q₃₈ ⊗ I₃</code>" in html and "block ⊗ I₃ at λ_M and Φ (6×6)" in html and "⊗ I₆" not in html
+
+
 def test_html_vdot_has_a_real_accent(html: str):
     """V̇ is MathML <mover> (a dot accent over V), not V followed by an invisible combining dot."""
     assert "\u0307" not in html

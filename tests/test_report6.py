@@ -132,7 +132,10 @@ def test_html_says_what_it_covers_in_six_dof(six_report) -> None:  # noqa: ANN00
     assert "Orientation (6-DOF: position and orientation)" in page
     assert "sum in (28) runs over i = 1…6" in page
     assert "these linearised results are those of the 3-coordinate loop" in page  # Beyond the paper
-    assert "At m = 6 each (ẋ, e) block below is the one listed ⊗ I₆ instead of ⊗ I₃" in page
+    assert "At m = 6 each (ẋ, e) block below is ⊗ I₆ (12×12)" in page
+    cert = page[page.index('<section id="certificate">'):page.index('<section id="simulations">')]
+    assert "<code>Q₃₈ ⊗ I₆</code>" in cert and "bound of −dV/dt (38), (ẋ, e) block ⊗ I₆ at λ_M and Φ (12×12)" in cert
+    assert "⊗ I₃ at" not in cert and "(6×6)" not in cert
     sims = page[page.index('<section id="simulations">'):page.index('<section id="region">')]
     assert "The whole 6-joint arm" in sims
     assert "IK branch of every run and of the campaign" in sims

@@ -275,7 +275,11 @@ def test_check_cli_states_the_coordinates_and_the_rotational_stiffness(example_b
     assert "L = 0.1 m, R₀ = rotation vector (3.14159, 0, 0) rad" in r.output
     assert "k_P·L² = 50 N·m/rad" in r.output  # 5000 N/m × (0.1 m)²
     assert "λ_min(Q₃₈ ⊗ I₆)" in r.output  # the −V̇ bound at m = 6
-    assert "at m = 6 each block below is the one printed ⊗ I₆ instead of ⊗ I₃" in r.output
+    assert "at m = 6 each (ẋ, e) block below is ⊗ I₆, 12×12" in r.output
+    # the certificate's row says I₆ as the margin does; the verdict is printed once
+    lines = r.output.splitlines()
+    assert any(ln.startswith("  Q₃₈ ⊗ I₆ ") for ln in lines) and "⊗ I₃ " not in r.output
+    assert sum(ln.startswith("verdict:") for ln in lines) == 1
     r = runner.invoke(app, ["check", str(EXAMPLE), *gains, "--json"])
     doc = json.loads(r.stdout)
     assert doc["six_dof"]["rotational_stiffness"] == pytest.approx(5000 * 0.1 ** 2, rel=1e-15)

@@ -34,6 +34,7 @@ from lyapforce.cli._common import (
 from lyapforce.export.design_json import check_document
 from lyapforce.gains.workflow import problem_bounds, sample_period_verdict
 from lyapforce.presentation.format import (
+    certificate_block_name,
     gain_flags_text,
     linearized_verdict_text,
     prose,
@@ -96,8 +97,9 @@ def render_check(res: CheckResult, *, per_unit_stiffness: bool = False, m: int =
         The operational coordinates' number (6 for the whole arm): the −V̇ bound is
         ``Q₃₈ ⊗ I_m``, whose eigenvalues are Q₃₈'s whatever m.
     digital : bool
-        The problem's controller is digital: the verdict line says it is that of (41)-(43),
-        for continuous time (the headline gives the digital loop's).
+        The problem's controller is digital: a line gives the verdict of (41)-(43), for
+        continuous time (the headline gives the digital loop's). Without a digital loop the
+        headline's verdict is that of (41)-(43), and it is not repeated here.
 
     Returns
     -------
@@ -108,8 +110,8 @@ def render_check(res: CheckResult, *, per_unit_stiffness: bool = False, m: int =
         f"gains: {gains_text(g)}",
         f"bounds: {bounds_text(b)}",
         "",
-        f"{'conditions (41)-(43), continuous time' if digital else 'verdict'}: "
-        f"{'CERTIFIED' if res.certified else 'NOT certified'}",
+        *([f"conditions (41)-(43), continuous time: {'CERTIFIED' if res.certified else 'NOT certified'}"]
+          if digital else []),
         f"ρ window: {rho_window_text(res.rho_interval)}",
         f"ρ used: {num(res.rho)} 1/s ({res.rho_rule})",
         "",
@@ -133,15 +135,15 @@ def render_check(res: CheckResult, *, per_unit_stiffness: bool = False, m: int =
         "D = diag(M)):",
     ]
     if m_coords == 6:
-        lines.append("  (at m = 6 each block below is the one printed ⊗ I₆ instead of ⊗ I₃: the same "
-                     "eigenvalues, each twice as often)")
+        lines.append("  (at m = 6 each (ẋ, e) block below is ⊗ I₆, 12×12: the eigenvalues of the 6×6 block "
+                     "⊗ I₃, each twice as often)")
     if per_unit_stiffness:
         lines.append(f"  {PER_UNIT_STIFFNESS_NOTE}")
     scaled = res.certificate.scaled_eigenvalues
     for name, ev in res.certificate.eigenvalues.items():
         se = scaled.get(name)
         tail = f", scaled λ_min = {num(se[0])}" if se is not None and len(se) else ", diagonal not > 0"
-        lines.append(f"  {prose(name):<40} λ_min = {num(ev[0])}, λ_max = {num(ev[-1])}{tail}")
+        lines.append(f"  {certificate_block_name(name, m_coords):<40} λ_min = {num(ev[0])}, λ_max = {num(ev[-1])}{tail}")
     for name, c in res.certificate.sdot_coefficient.items():
         lines.append(f"  ṡ_n² coefficient at {name}: {num(c)}")
     if res.reason:

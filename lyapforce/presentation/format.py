@@ -20,7 +20,8 @@ from typing import Any
 
 from lyapforce.runtime.numfmt import _SUPERSCRIPT, fmt
 
-__all__ = ["gain_flags_text", "sampled_verdict_text", "linearized_verdict_text", "guaranteed_region_text", "sensor_text", "prose"]
+__all__ = ["gain_flags_text", "sampled_verdict_text", "linearized_verdict_text", "guaranteed_region_text", "sensor_text", "prose",
+           "certificate_block_name"]
 
 
 def gain_flags_text(gains: object) -> str:
@@ -268,3 +269,23 @@ def prose(text: str) -> str:
     for pattern, repl in _PROSE:
         text = re.sub(pattern, repl, text)
     return text
+
+
+def certificate_block_name(name: str, m: int = 3) -> str:
+    """A certificate matrix's name for a reader, its Kronecker factor following m:
+    ``Q38 (x) I3`` is ``Q₃₈ ⊗ I₃`` at m = 3 and ``Q₃₈ ⊗ I₆`` at m = 6.
+
+    Parameters
+    ----------
+    name : str
+        A key of :attr:`lyapforce.analysis.conditions.Certificate.eigenvalues` (computed at
+        m = 3; at m = 6 each (ẋ, e) block is the same 2×2 matrix ⊗ I₆, the same eigenvalues).
+    m : int
+        The number of operational coordinates, 3 or 6.
+
+    Returns
+    -------
+    str
+    """
+    text = prose(name)
+    return text.replace("⊗ I₃", "⊗ I₆") if m == 6 else text

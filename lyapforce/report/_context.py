@@ -13,6 +13,7 @@ import numpy as np
 
 from lyapforce.analysis.stiffness import STIFFNESS_RANGE
 from lyapforce.job import Beyond, JobResult, Run, envelope_scope_text
+from lyapforce.presentation.format import certificate_block_name
 from lyapforce.report._format import fmt, fmt_interval, fmt_vec
 from lyapforce.report.math import MathConversionError, prose, to_typst
 from lyapforce.report.wording import (
@@ -489,6 +490,7 @@ def _design(job: JobResult, texts: dict[str, Any]) -> dict[str, Any]:
 def _certificate(job: JobResult) -> dict[str, Any]:
     """The certificate section: ρ, the numeric re-check and the eigenvalues of each block."""
     cert = job.design.check.certificate
+    m = 6 if job.problem.six_dof else 3
     return {
         "rho": fmt(cert.rho),
         "verified": fmt(not job.certificate_failures),
@@ -497,8 +499,8 @@ def _certificate(job: JobResult) -> dict[str, Any]:
         "failures": [prose(f) for f in job.certificate_failures],
         "blocks": [
             {
-                "name": prose(str(name)),
-                "description": block_description(str(name)),
+                "name": certificate_block_name(str(name), m),
+                "description": block_description(str(name), m),
                 "eigenvalues": ", ".join(fmt(v) for v in np.sort(np.asarray(ev, dtype=float))),
                 "min": fmt(float(np.min(ev)) if len(ev) else None),
                 "scaled_min": fmt(_scaled_min(cert, name)),

@@ -116,19 +116,22 @@ _BLOCK_DESCRIPTIONS = (
 )
 
 
-def block_description(name: str) -> str:
+def block_description(name: str, m: int = 3) -> str:
     """What the certificate matrix called ``name`` is (``""`` when unknown).
 
     Parameters
     ----------
     name : str
         A key of :attr:`lyapforce.analysis.conditions.Certificate.eigenvalues`.
+    m : int
+        The number of operational coordinates: at m = 6 an (ẋ, e) block is ⊗ I₆ (12×12).
 
     Returns
     -------
     str
     """
-    return next((text for prefix, text in _BLOCK_DESCRIPTIONS if name.startswith(prefix)), "")
+    text = next((text for prefix, text in _BLOCK_DESCRIPTIONS if name.startswith(prefix)), "")
+    return text.replace("⊗ I₃", "⊗ I₆").replace("(6×6)", "(12×12)") if m == 6 else text
 
 
 def design_texts(job: JobResult) -> dict[str, str]:
