@@ -428,3 +428,19 @@ def test_tune_and_check_say_when_e_max_is_assumed(example, assumed):
         r = CliRunner().invoke(app, args)
         (line,) = [ln for ln in r.stdout.splitlines() if ln.startswith("  guaranteed region")]
         assert (note in line) is assumed, line
+
+
+@pytest.mark.parametrize(("tries", "words"), [(1, "1 design tried)"), (3, "3 designs tried)")])
+def test_envelope_line_counts_designs_in_words(tries: int, words: str) -> None:
+    from types import SimpleNamespace
+
+    from lyapforce.cli.tune import _requirement_lines
+    from lyapforce.spec import default_problem
+
+    approach = SimpleNamespace(status=SimpleNamespace(value="passes at every speed scanned"), speed_max=0.5,
+                               peak_force=20.0, impact_speed=None, integral="in_contact")
+    req = SimpleNamespace(met=True, max_force=None, approach_speed=0.2, changed_limits=(), approach=approach,
+                          tries=tries)
+    lines = _requirement_lines(SimpleNamespace(envelope_requirement=req, problem=default_problem()))
+    assert lines[1].endswith(f"(in_contact integral; {words}"), lines[1]
+    assert "design(s)" not in " ".join(lines)

@@ -233,7 +233,7 @@ def _requirement_lines(run: Design) -> list[str]:
            + (f", impact at {num(a.impact_speed, 'm/s', 4)}" if a.impact_speed is not None
               else ""))
     lines = [head, f"  envelope of these gains: {got} ({a.integral} integral; {req.tries} "
-                   f"design(s) tried)"]
+                   f"design{'' if req.tries == 1 else 's'} tried)"]
     if not req.met:
         lines.append("  the controller would move its set point faster than these gains approach without a "
                      "bounce: lower controller.approach_speed_limit, or set design.approach_speed (and "
