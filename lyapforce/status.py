@@ -19,6 +19,7 @@ __all__ = [
     "ErrorKind",
     "solver_status_text",
     "solve_counts_text",
+    "ANSWERED_SOLVER_STATUSES",
 
     "Described",
     "BoundsKind",
@@ -55,6 +56,12 @@ SOLVER_STATUS_TEXT = {
     "user_limit": "stopped at its iteration or time limit",
     "solver_error": "failed inside the solver",
 }
+
+
+#: The statuses that answer the question a solve asks: a solution or a proof of infeasibility
+#: (to reduced accuracy or not). A design treats any other one in a bisection or sweep as "no
+#: certified design there", and any other one where it decides the outcome as an error.
+ANSWERED_SOLVER_STATUSES = ("optimal", "optimal_inaccurate", "infeasible", "infeasible_inaccurate")
 
 
 def solver_status_text(status: str) -> str:

@@ -1006,3 +1006,46 @@ def test_simulations_section_names_the_digital_loop_they_ran():
     assert f"Each run's {sentence}" in sims
     pdf = " ".join(_pdf_text(render_pdf(job)).split())
     assert "Each run's digital loop: ZOH at T = 1 ms (1000 Hz)" in pdf
+
+
+# --------------------------------------------------------------------------- the design's sentences
+def _tuned_job(job: JobResult, status_counts: dict[str, int]) -> JobResult:
+    """``job`` as if its gains had been tuned with solves ending as ``status_counts`` (and its
+    bounds computed for an arm, σ_min(J) = 0.06118 m/rad)."""
+    import types
+
+    from lyapforce.gains.synthesis import SolveStats
+
+    stats = SolveStats(solver="CLARABEL", status="optimal", solves=sum(status_counts.values()), inaccurate=0,
+                       failures=0, solver_time=0.2, wall_time=0.33, status_counts=status_counts)
+    tuned = types.SimpleNamespace(stats=stats, objective="the fastest certified force rate", active_limits=(),
+                                  force_rate_max=5.0, decay_rate=None)
+    d = job.design
+    bounds = dataclasses.replace(d.bounds, result=dataclasses.replace(d.bounds.result, sigma_min_J=0.06118))
+    design = dataclasses.replace(d, tuned=tuned, bounds=bounds, sample_period=SamplePeriodStatus.CONTINUOUS,
+                                 sampled=None)
+    return dataclasses.replace(job, design=design)
+
+
+def test_report_solver_line_is_the_terminals_in_words(job: JobResult):
+    counts = {"infeasible": 13, "optimal": 39, "user_limit": 1}
+    text = _flat_html_text(render_html(_tuned_job(job, counts)))
+    assert ("Solver: CLARABEL; 53 SDP solves: 39 solved, 13 proved infeasible, 1 stopped at its iteration or "
+            'time limit (treated as "no certified design there"); the last solved, in 0.33 s.') in text
+    assert "status optimal" not in text and "user_limit" not in text and "0 inaccurate, 0 failed" not in text
+    # solves that all answered are not said to be treated as anything
+    text = _flat_html_text(render_html(_tuned_job(job, {"infeasible": 14, "optimal": 39})))
+    assert "Solver: CLARABEL; 53 SDP solves: 39 solved, 14 proved infeasible; the last solved, in 0.33 s." in text
+    assert "treated as" not in text
+
+
+def test_report_design_and_bounds_sentences_read_cleanly(job: JobResult):
+    tuned = _tuned_job(job, {"optimal": 2})
+    text = _flat_html_text(render_html(tuned))
+    assert ("Digital controller: The controller is continuous (simulation.sample_period = 0): "
+            "no sampled-data constraint.") in text
+    assert "constraint.." not in text and ".." not in text.replace("...", "")
+    assert "over the workspace 0.06118 m/rad" in text
+    pdf = re.sub(r"\s+", " ", _pdf_text(render_pdf(tuned)))
+    assert "no sampled-data constraint." in pdf and "constraint.." not in pdf
+    assert "0.06118 m/rad" in pdf

@@ -205,7 +205,7 @@ def _bounds(job: JobResult) -> dict[str, Any]:
         "kind": str(pbounds.kind),
         "source": pb.source,
         "robot": "—" if given or not br.robot else str(br.robot),
-        "sigma_min_j": fmt(br.sigma_min_J),
+        "sigma_min_j": fmt(br.sigma_min_J, unit="m/rad"),  # as `lyapforce bounds` prints it
         "samples": str(br.samples) if br.samples else "—",
         "safety_factor": fmt(br.safety_factor),
     }

@@ -21,7 +21,15 @@ from lyapforce.presentation.format import (
     sampled_verdict_text,
 )
 from lyapforce.report._format import fmt, fmt_interval
-from lyapforce.status import BoundsKind, Controller, SamplePeriodStatus, ScopeGroup
+from lyapforce.status import (
+    ANSWERED_SOLVER_STATUSES,
+    BoundsKind,
+    Controller,
+    SamplePeriodStatus,
+    ScopeGroup,
+    solve_counts_text,
+    solver_status_text,
+)
 
 __all__ = [
     "SCENARIO",
@@ -30,6 +38,7 @@ __all__ = [
     "CAMPAIGN_METRICS",
     "CAMPAIGN6_METRICS",
     "block_description",
+    "solver_text",
     "campaign_sampled_text",
     "design_texts",
     "polytopic_status_text",
@@ -156,15 +165,35 @@ def design_texts(job: JobResult) -> dict[str, str]:
     t = d.tuned
     if t is None:
         return {"objective": f"none: the gains were {d.source.origin}, not designed",
-                "active_limits": "none", "solver": "—", "sampled": sampled or "—"}
+                "active_limits": "none", "solver": "—", "sampled": (sampled or "—").removesuffix(".")}
     st_ = t.stats
     return {
         "objective": str(t.objective),
         "active_limits": ", ".join(str(a) for a in t.active_limits) or "none",
-        "solver": f"{st_.solver}, status {st_.status}; {st_.solves} SDP solves "
-        f"({st_.inaccurate} inaccurate, {st_.failures} failed) in {st_.wall_time:.2g} s",
-        "sampled": sampled or "—",
+        "solver": solver_text(st_),
+        "sampled": (sampled or "—").removesuffix("."),  # the templates end the sentence
     }
+
+
+def solver_text(stats: Any) -> str:
+    """The design's solves in words, as the terminal's ``solver:`` and ``solves:`` lines give them:
+    ``CLARABEL; 53 SDP solves: 39 solved, 13 proved infeasible, 1 stopped at its iteration or time
+    limit (treated as "no certified design there"); the last solved, in 4.2 s``.
+
+    Parameters
+    ----------
+    stats : SolveStats
+        :class:`lyapforce.gains.synthesis.SolveStats` of the design.
+
+    Returns
+    -------
+    str
+    """
+    counts = solve_counts_text(stats.status_counts) or "none"
+    if any(code not in ANSWERED_SOLVER_STATUSES for code in stats.status_counts):
+        counts += ' (treated as "no certified design there")'
+    return (f"{stats.solver}; {stats.solves} SDP solve{'' if stats.solves == 1 else 's'}: {counts}; "
+            f"the last {solver_status_text(stats.status)}, in {stats.wall_time:.2g} s")
 
 
 def polytopic_status_text(pc: Any) -> str:
@@ -182,7 +211,7 @@ def polytopic_status_text(pc: Any) -> str:
     if pc is None:
         return "failed"
     return (
-        f"{pc.solver} {pc.status}; {pc.lyapunov}-dependent P over the {pc.vertices} "
+        f"{pc.solver} {solver_status_text(pc.status)}; {pc.lyapunov}-dependent P over the {pc.vertices} "
         f"inertia/stiffness box ({pc.n_constraints} vertex LMIs)"
     )
 
