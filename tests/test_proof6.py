@@ -335,26 +335,30 @@ def test_cli_proof6_json_says_no_bound_is_proved_yet_when_the_budget_ends_first(
 @pytest.mark.slow
 def test_a_face_that_cannot_be_enclosed_is_not_said_to_map_inside_the_box() -> None:
     """New-user trial: on the 6-DOF example's pose box the joint box's faces reach the elbow's
-    straight configuration (q_3 = π, J_x singular), where the forms fail; the refusal said the
-    face point "maps to x = …, inside the box" for a point outside it. The point it names is
-    checked against the box here: the message says inside only for a point inside."""
+    straight configuration (q_3 = π, J_x singular), where the first-order balls fail; the
+    refusal said the face point "maps to x = …, inside the box" for a point outside it. With
+    the ball engine (``engine="arb"``; the second-order forms of the default engine prove those
+    faces) the refusal names a point, and says inside only for a point inside the box."""
     import re
 
-    from typer.testing import CliRunner
+    from lyapforce.errors import ProofCoverageError
+    from lyapforce.plant.operational import ur5_arm6
+    from lyapforce.plant.proof6 import proven_pose_bounds
+    from lyapforce.spec import OperationalCoordinates, PoseBox, Workspace
 
-    from lyapforce.cli import app
-
-    r = CliRunner().invoke(app, [
-        "bounds", "--robot", "ur5", "--dof", "6", "--workspace", "0.35:0.45,-0.05:0.05,0.12:0.18",
-        "--e-max", "0.01", "--reference-orientation", "3.141592653589793,0,0",
-        "--orientation-box=-0.15:0.15,-0.15:0.15,-0.15:0.15", "--proof", "--quiet"])
-    assert r.exit_code == 2 and "Traceback" not in r.output
-    m = re.search(r"maps to x = \(([^)]*)\) m", r.output)
-    assert m, r.output
+    ws = Workspace(lower=(0.35, -0.05, 0.12), upper=(0.45, 0.05, 0.18), e_max=0.01, branch="left_up_noflip")
+    box = PoseBox(ws, (-0.15,) * 3, (0.15,) * 3,
+                  OperationalCoordinates(reference_orientation=(np.pi, 0.0, 0.0), length_scale=0.1))
+    arm = ur5_arm6().with_coordinates(box.coordinates)
+    with pytest.raises(ProofCoverageError) as ei:
+        proven_pose_bounds(arm, box, tol=0.5, time_limit=120, engine="arb")
+    text = str(ei.value)
+    m = re.search(r"maps to x = \(([^)]*)\) m", text)
+    assert m, text
     x = np.array([float(v) for v in m.group(1).split(",")])
     lo = np.array([0.35, -0.05, 0.12, -0.015, -0.015, -0.015])  # L = 0.1 m: L·φ in ±0.015 m
     hi = np.array([0.45, 0.05, 0.18, 0.015, 0.015, 0.015])
     inside = bool(np.all(x >= lo) and np.all(x <= hi))
-    assert ("inside the box" in r.output.split("maps to x")[1][:120]) == inside
+    assert ("inside the box" in text.split("maps to x")[1][:120]) == inside
     if not inside:
-        assert "could not be enclosed" in r.output
+        assert "could not be enclosed" in text

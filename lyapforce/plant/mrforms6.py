@@ -229,7 +229,8 @@ def forms6_batch(ev, qc: np.ndarray, h: np.ndarray, R0t: arb_mat, L: float, *, f
     Returns
     -------
     dict
-        ``ctx`` (``ok`` marks the boxes enclosed), forms ``x`` (6×1), ``phi`` (3×1), ``J``
+        ``ctx`` (``ok`` marks the boxes enclosed), ``x_ok`` (the boxes whose ``x`` and ``phi`` are
+        enclosed, a superset), forms ``x`` (6×1), ``phi`` (3×1), ``J``
         (6×n), ``Jx``, ``M`` (B_Q), ``B``, ``Jxinv``, the lists ``dJx``, ``dM`` (by joint) and ``D``
         (by ``x_i``).
     """
@@ -289,9 +290,11 @@ def _forms6(ev, qc: np.ndarray, h: np.ndarray, R0t: arb_mat, L: float, full: boo
     f = c.frame_joint
     pf = ow[f] + Rw[f] @ np.asarray(c.p_frame, dtype=float).reshape(3, 1)
     Rt = Rw[f] @ np.asarray(c.R_frame, dtype=float)
+    phi = _log_forms(Rt, R0t, ctx)
+    x = _vstack(pf, phi.scale(L))
+    x_ok = ctx.ok.copy()  # the boxes whose x is enclosed (the steps below may fail others)
     if not full:
-        phi = _log_forms(Rt, R0t, ctx)
-        return {"ctx": ctx, "x": _vstack(pf, phi.scale(L)), "phi": phi}
+        return {"ctx": ctx, "x": x, "phi": phi, "x_ok": x_ok}
 
     def point_jacobian(a: BForm, body: int) -> BForm:
         return BForm.hstack([W[k] @ (a - ow[k]) if k in sup[body] else None for k in range(n)], ctx)
@@ -339,7 +342,6 @@ def _forms6(ev, qc: np.ndarray, h: np.ndarray, R0t: arb_mat, L: float, full: boo
             dM[m] = term if dM[m] is None else dM[m] + term
     dM = [_zeros(n, n, ctx) if d is None else d for d in dM]
     # -- the coordinates: φ = log(R R₀ᵀ), J_l(φ)⁻¹, x, J_x and its partials
-    phi = _log_forms(Rt, R0t, ctx)
     u = phi.T() @ phi
     cu = series_of(u, JLINV_C, 0)
     dcu = series_of(u, JLINV_C, 1)
@@ -348,7 +350,6 @@ def _forms6(ev, qc: np.ndarray, h: np.ndarray, R0t: arb_mat, L: float, full: boo
     Li = cu.times(K2) + K.scale(-0.5) + eye
     A = Li @ Jw  # ∂φ/∂q, 3×n
     Jx = _vstack(Jv, A.scale(L))
-    x = _vstack(pf, phi.scale(L))
     dJx = []
     for k in range(n):
         wk = A.col(k)
@@ -368,5 +369,5 @@ def _forms6(ev, qc: np.ndarray, h: np.ndarray, R0t: arb_mat, L: float, full: boo
             dMx = dMx + a[k].times(dM[k])
         Kf = (B @ dJ) @ Jxinv
         D.append((Jit @ dMx) @ Jxinv - Kf - Kf.T())
-    return {"ctx": ctx, "x": x, "phi": phi, "J": _vstack(Jv, Jw), "Jx": Jx, "M": M, "B": B, "Jxinv": Jxinv,
+    return {"ctx": ctx, "x": x, "x_ok": x_ok, "phi": phi, "J": _vstack(Jv, Jw), "Jx": Jx, "M": M, "B": B, "Jxinv": Jxinv,
             "dJx": dJx, "dM": dM, "D": D}

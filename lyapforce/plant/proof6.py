@@ -46,11 +46,15 @@ of :class:`lyapforce.plant.operational.Arm6` at random points inside random boxe
 
 **The search** (:func:`proven_pose_bounds`) is :mod:`lyapforce.plant.proof`'s branch and bound
 over joint boxes, with the 6-joint plant :class:`_Arm6Plant` (its docstring states the proof).
-The enclosures are first-order forms (the 3-joint proof's second-order forms,
-:class:`lyapforce.plant.intervals.QMat`, are written for three variables): measured on a UR5
-joint box of half-width 2.5 mrad, ``B``'s radius is about twice the true half-spread, but
-``∂B/∂x``'s about a hundred times, so Φ stays loose (measured bounds and times: the docs'
-theory page, "Proven 6-DOF bounds").
+The enclosures above (first order in the jets, python-flint balls) are the reference engine
+(``ProofSettings.engine = "arb"``): measured on a UR5 joint box of half-width 2.5 mrad,
+``B``'s radius is about twice the true half-spread, but ``∂B/∂x``'s about a hundred times.
+The default engine (``"batched"``) evaluates ``x``, ``J_x``, ``B`` and ``∂B/∂x`` of many boxes
+at once in second-order forms in the six joint variables (:mod:`lyapforce.plant.mrforms6`,
+:meth:`_Arm6Plant.enclose_many`), whose ``∂B/∂x`` radius is 1.4 times the true half-spread on
+the same box, and proves the root box's faces with second-order ``x`` forms; Φ is bounded by
+the covering of S⁵ where the Frobenius bound is not enough (measured bounds and times: the
+docs' theory page, "Proven 6-DOF bounds").
 """
 
 from __future__ import annotations
@@ -62,7 +66,6 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
-from functools import cache
 from typing import Any
 
 import numpy as np
@@ -115,11 +118,20 @@ _asinc_coeffs = asinc_coeffs
 _jlinv_coeffs = jlinv_coeffs
 
 
-@cache
+_ARB_COEFFS: dict[tuple[int, bool], tuple[tuple, tuple[arb, ...]]] = {}
+
+
 def _arb_coeffs(coeffs: tuple[Fraction, ...], deriv: bool) -> tuple[arb, ...]:
-    """The coefficients (of the derivative) as exact balls, highest degree first (converted once)."""
+    """The coefficients (of the derivative) as exact balls, highest degree first (converted once
+    per coefficient tuple: the tuples come from the cached :mod:`lyapforce.plant.so3series`
+    functions, so they are looked up by identity, not hashed)."""
+    hit = _ARB_COEFFS.get((id(coeffs), deriv))
+    if hit is not None and hit[0] is coeffs:
+        return hit[1]
     cs = [k * c for k, c in enumerate(coeffs)][1:] if deriv else list(coeffs)
-    return tuple(arb(fmpq(c.numerator, c.denominator)) for c in reversed(cs))
+    out = tuple(arb(fmpq(c.numerator, c.denominator)) for c in reversed(cs))
+    _ARB_COEFFS[(id(coeffs), deriv)] = (coeffs, out)  # the tuple kept alive: its id stays its own
+    return out
 
 
 def _poly(coeffs: tuple[Fraction, ...], t: arb, deriv: bool) -> arb:
@@ -632,7 +644,7 @@ class _Arm6Plant:
         # moves (a wrist joint) would otherwise get a face so near the image that proving it
         # clear of the pose box takes thousands of pieces
         span = float(np.max(qmax - qmin))
-        for margin in (0.6, 1.2):
+        for margin in (0.3, 0.6, 1.2):
             lo = np.maximum(qmin - margin * span - 0.002, self.q_lo)
             hi = np.minimum(qmax + margin * span + 0.002, self.q_hi)
             ok = all(self._face_clear(k, float(v), lo, hi, deadline) for k in range(6) for v in (lo[k], hi[k]))
@@ -752,7 +764,8 @@ class _Arm6Plant:
         UR5 joint box of half-width 2.5 mrad the ``∂B/∂x`` enclosure's radius is 1.4 times the
         true half-spread, against about 130 times for the first-order balls of :meth:`enclose`.
         A box whose forms fail (a value out of range, an inverse or ``cos θ > COS_THETA_MIN``
-        not proved) is evaluated by :meth:`enclose`. Either way every enclosure holds its
+        not proved) gets no enclosure and is split (the first-order balls are wider still);
+        one whose ``x`` form misses the pose box is ``"outside"``. Every enclosure holds its
         quantity for every configuration of its box.
         """
         if not self.batched or not boxes:
@@ -767,25 +780,24 @@ class _Arm6Plant:
         parts = {k: (out[k].enclosure_parts(), out[k].enclosure_parts(mv=True)) for k in ("B", "Jx")}
         Dparts = [F.enclosure_parts() for F in out["D"]]
         xm, xr = out["x"].enclosure_parts()
-        good = out["ctx"].ok.copy()
-        for arr in [xm, xr] + [a for v in parts.values() for pr in v for a in pr] + [a for pr in Dparts for a in pr]:
+        xm, xr = xm[:, 0], xr[:, 0]
+        x_good = out["x_ok"] & np.all(np.isfinite(xm) & np.isfinite(xr), axis=0)
+        x_lo, x_hi = mrforms._dn(xm - xr), mrforms._upn(xm + xr)
+        miss = x_good & np.any((x_hi < self.w_lo[:, None]) | (x_lo > self.w_hi[:, None]), axis=0)
+        inside = x_good & np.all((x_lo >= self.w_lo[:, None]) & (x_hi <= self.w_hi[:, None]), axis=0)
+        good = out["ctx"].ok & x_good
+        for arr in [a for v in parts.values() for pr in v for a in pr] + [a for pr in Dparts for a in pr]:
             good &= np.all(np.isfinite(arr).reshape(-1, len(boxes)), axis=0)
         res: list[_Enclosure | str | None] = []
-        for n, (blo, bhi) in enumerate(boxes):
-            if not good[n]:
-                self.form_failures += 1
-                res.append(self.enclose(blo, bhi))
-                continue
-            inside, miss = True, False
-            for i in range(6):
-                a, b = float(xm[i, 0, n]), float(xr[i, 0, n])
-                lo_i, hi_i = float(mrforms._dn(np.array(a - b))), float(mrforms._upn(np.array(a + b)))
-                if hi_i < self.w_lo[i] or lo_i > self.w_hi[i]:
-                    miss = True
-                    break
-                inside = inside and lo_i >= self.w_lo[i] and hi_i <= self.w_hi[i]
-            if miss:
+        for n in range(len(boxes)):
+            if miss[n]:
                 res.append("outside")
+                continue
+            if not good[n]:
+                # the forms fail on this box (too wide for them, or J_x not proved regular):
+                # the first-order balls are wider still, so the box is split (no enclosure)
+                self.form_failures += 1
+                res.append(None)
                 continue
             steps = [arb(0.0, float(h[k, n])) for k in range(6)]
 
@@ -799,7 +811,7 @@ class _Arm6Plant:
 
             res.append(_Enclosure(
                 B=mat(parts["B"][0]), D=tuple(mat(d) for d in Dparts), J=mat(parts["Jx"][0]),
-                q_centre=qc[:, n].copy(), B_mv=mv("B"), J_mv=mv("Jx"), maps_inside=inside,
+                q_centre=qc[:, n].copy(), B_mv=mv("B"), J_mv=mv("Jx"), maps_inside=bool(inside[n]),
             ))
         return res
 
