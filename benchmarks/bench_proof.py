@@ -25,20 +25,18 @@ Rows:
   region of ``examples/ur5_6dof.toml``), R₀ = (π, 0, 0), L = 0.1 m, e_max = 0.025 m, on the
   branch ``left_up_noflip`` and ``worst``; tolerance 10 %, budget 300 s (the issue's target:
   within 10 % in ≤ 300 s). The note gives the gaps of the bounds proved, or why there are none.
-  Measured (2 shared cores, load 2.6-4.6): neither row meets the target, and neither proves a
-  bound within the 300 s: on ``left_up_noflip`` the budget ran out (240 s CPU) while joint
-  boxes of the image were still without an enclosure (J_x not yet proved regular on them, so
-  no partial result); on ``worst`` every one of the 8 branches ran out of its 37 s share.
-  On smaller boxes the proof does give bounds: a 1 cm cube × ±5 mrad box, one branch, 40 s:
-  λ_M within 16 %, σ_min(J_x) within 14 %, Φ 12 times the sampled value, λ_m not yet bounded
-  away from 0 (first-order enclosures of ∂B/∂x; see :mod:`lyapforce.plant.proof6`).
-* "proof 6-DOF estimate" (:func:`_row6_scaling`): not a proof run. The ∂B/∂x enclosures on
-  small joint boxes against the true spread, and the box count and time they imply for Φ
-  within 10 % on the same pose box, with first-order forms and with second-order forms of
-  c times the true spread (c = 2 in the row; the note gives c = 1 and the largest c that fits
-  the 300 s). Measured 2026-12-24 (load 1.2): 1.2·10¹³ boxes first-order; 3.9·10⁵ boxes,
-  about 1200 s, for c = 2; the budget holds for c ≤ 1.6; the 3-joint proof's second-order
-  forms reach c = 1.27 at 10 mrad on the UR5.
+  Measured 2026-12-25 (session 14, second-order forms in six variables and the covering of
+  S⁵; 2 cores shared with a test run): on ``left_up_noflip`` the budget ran out after about
+  18 000 boxes with λ_M within 47 %, Φ 4.3 times the sampled value, σ_min(J_x) within 88 %,
+  λ_m not yet bounded away from 0 — the first bounds proved on this box (session 13: none, the
+  root box's face proofs alone took the budget). Not met.
+* "proof 6-DOF estimate" (:func:`_row6_scaling`): not a proof run. The ∂B/∂x enclosures of
+  the second-order forms (and of the first-order balls) on small joint boxes against the true
+  spread, and the box count and time a uniform refinement of the branch image's hull would take
+  for Φ within 10 % on the same pose box. Measured 2026-12-25: forms c = 1.38 at 2.5 mrad, 1.46
+  at 5 mrad, 2.1 at 10 mrad (balls: about 130 times); the goal radius is reached at h ≈ 12.5 mrad,
+  about 5.6·10⁵ boxes at 8-17 ms each (8 on a quiet machine): 40-80 min on 2 cores for the uniform
+  count, against the 300 s budget.
 
 The peer ratio of the box rows is proof time / sampled-estimate time (``compute_bounds``
 with its defaults on the same box), the cost of turning the estimate into a proof, also a
@@ -105,7 +103,6 @@ time could not be measured (other sessions kept the load at 1-5); from the CPU s
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 import resource
 import time
@@ -289,43 +286,25 @@ SCALING_HALF_WIDTHS = (0.0025, 0.005, 0.01)
 SCALING_GAP = 0.10
 
 
-def _three_joint_c(h: float) -> float:
-    """Radius of the 3-joint proof's second-order ∂B/∂x enclosure (largest entry) over its
-    true half-spread (400 random points), on a joint box of half-width ``h`` round the
-    ``right_down`` solution at the default UR5 box's centre: the ``c`` of :func:`_row6_scaling`
-    that the forms reach in three variables."""
-    robot = ur5()
-    ws = default_problem().workspace
-    lo, hi = np.asarray(ws.lower, dtype=float), np.asarray(ws.upper, dtype=float)
-    plant = proof._ChainPlant(robot, "right_down", lo, hi)
-    qc = robot.ik(0.5 * (lo + hi), branch="right_down")
-    enc = plant.enclose(qc - h, qc + h)
-    if enc is None or isinstance(enc, str):
-        return float("inf")
-    rad = max(float(d[i, j].rad()) for d in enc.D for i in range(3) for j in range(3))
-    rng = np.random.default_rng(0)
-    D = np.array([robot._point_data(qc + rng.uniform(-h, h, 3))[3] for _ in range(400)])
-    return rad / float(np.max((D.max(axis=0) - D.min(axis=0)) / 2))
-
-
 def _row6_scaling() -> Row:
     """How many joint boxes the 6-DOF proof would need on the benchmark's pose box: an estimate
     from measured enclosures, not a proof run.
 
     On joint boxes of half-width h round the branch's solution at the pose box centre, the
-    radius of the ∂B/∂x enclosure (largest entry, :meth:`PoseEvaluator.enclose`) is measured
-    against the true half-spread of ∂B/∂x over the box (300 random points, largest entry) and
-    against the largest entry of ∂B/∂x (the scale of Φ). A box gives Φ within ``SCALING_GAP``
-    when its radius is at most ``SCALING_GAP`` times that scale. The first-order forms' radius
-    grows as h^p (p fitted on the two smallest h); a second-order form is taken to have ``c``
-    times the true half-spread (which grows linearly in h), so that its box count grows as c⁶:
-    the row is for c = 2, and the note gives c = 1 (the exact range) and the largest c that
-    fits the budget. The box count is the product over
-    the joints of the branch image's width (:meth:`_Arm6Plant._image_hull`, the IK at the box
-    centre and its 64 corners) over the box edge 2h; the time is that count times the measured
-    time of one enclosure, over 2 cores. The search's splitting, contraction and face proofs
-    are left out, so both counts are lower bounds of what the search would do.
+    radius of the ∂B/∂x enclosure (largest entry) of the second-order forms of
+    :func:`lyapforce.plant.mrforms6.forms6_batch` (the default engine) is measured against the
+    true half-spread of ∂B/∂x over the box (300 random points, largest entry) and against the
+    largest entry of ∂B/∂x (the scale of Φ); the first-order balls of
+    :meth:`lyapforce.plant.proof6.PoseEvaluator.enclose` are measured beside them. A box gives Φ
+    within ``SCALING_GAP`` when its radius is at most ``SCALING_GAP`` times that scale: the
+    largest such h on the grid gives the box count, the product over the joints of the branch
+    image's width (:meth:`_Arm6Plant._image_hull`, the IK at the box centre and its 64 corners)
+    over the box edge 2h, and the time, that count times the measured time of one box of a
+    batch of 64 in forms, over 2 cores. This counts a uniform refinement of the image's hull:
+    the search refines only where the bounds need it, and drops the boxes outside the image,
+    but also contracts and splits boxes (not counted).
     """
+    from lyapforce.plant import mrforms6
     from lyapforce.plant.operational import ur5_arm6
     from lyapforce.plant.proof6 import _Arm6Plant
 
@@ -334,48 +313,41 @@ def _row6_scaling() -> Row:
     plant = _Arm6Plant(arm, POSE_BRANCH, box)
     qc, qmin, qmax = plant._image_hull()
     widths = qmax - qmin
+    pe = plant.pe
+    L = float(arm.L)
     rng = np.random.default_rng(0)
-    rad, spread, secs = [], [], []
-    scale = 0.0
-    for h in SCALING_HALF_WIDTHS:
-        t0 = time.perf_counter()
-        enc = plant.pe.enclose(qc - h, qc + h)
-        secs.append(time.perf_counter() - t0)
-        if enc is None:
-            rad.append(float("inf"))
-        else:
-            rad.append(max(float(d[i, j].rad()) for d in enc.D for i in range(6) for j in range(6)))
-        D = np.array([arm._point_data(qc + rng.uniform(-h, h, 6))[3] for _ in range(300)])
-        spread.append(float(np.max((D.max(axis=0) - D.min(axis=0)) / 2)))
-        scale = max(scale, float(np.max(np.abs(D))))
+    D = np.array([arm._point_data(qc + rng.uniform(-0.5, 0.5, 6) * widths)[3] for _ in range(300)])
+    scale = float(np.max(np.abs(D)))
     goal = SCALING_GAP * scale
-    h0 = SCALING_HALF_WIDTHS[0]
-    p = math.log(rad[1] / rad[0]) / math.log(SCALING_HALF_WIDTHS[1] / h0)
-    h1 = h0 * (goal / rad[0]) ** (1.0 / p)
-    t_box = float(np.median(secs))
-
-    def count(h: float) -> float:
-        return float(np.prod(np.maximum(widths / (2.0 * h), 1.0)))
-
-    def count_c(c: float) -> float:  # boxes for a form of c times the true half-spread
-        return count(h0 * goal / (c * spread[0]))
-
-    c3 = _three_joint_c(0.01)
-    n1, n2, n_exact = count(h1), count_c(2.0), count_c(1.0)
-    h2 = h0 * goal / (2.0 * spread[0])
-    t2 = n2 * t_box / 2.0
-    c_max = (POSE_TIME_LIMIT_S * 2.0 / t_box / n_exact) ** (1.0 / 6.0)
-    ratios = ", ".join(f"h {1e3 * h:g} mrad: {r:.3g} against {sp:.3g}"
-                       for h, r, sp in zip(SCALING_HALF_WIDTHS, rad, spread, strict=True))
+    rows, best = [], None
+    for h in SCALING_HALF_WIDTHS + (0.0125, 0.015):
+        out = mrforms6.forms6_batch(pe.ev, qc[:, None], np.full((6, 1), h), pe.R0t, L)
+        rad = max(float(F.enclosure_parts()[1].max()) for F in out["D"]) if out["ctx"].ok[0] else float("inf")
+        e = pe.enclose(qc - h, qc + h)
+        rad1 = (max(float(d[i, j].rad()) for d in e.D for i in range(6) for j in range(6))
+                if e is not None else float("inf"))
+        Dh = np.array([arm._point_data(qc + rng.uniform(-h, h, 6))[3] for _ in range(300)])
+        spread = float(np.max((Dh.max(axis=0) - Dh.min(axis=0)) / 2))
+        rows.append((h, rad, rad1, spread))
+        if rad <= goal:
+            best = h
+    N = 64
+    qcs = qc[:, None] + rng.uniform(-0.02, 0.02, (6, N))
+    t0 = time.perf_counter()
+    mrforms6.forms6_batch(pe.ev, qcs, np.full((6, N), 0.01), pe.R0t, L)
+    t_box = (time.perf_counter() - t0) / N
+    count = float(np.prod(np.maximum(widths / (2.0 * best), 1.0))) if best is not None else float("inf")
+    t_est = count * t_box / 2.0
+    ratios = "; ".join(f"h {1e3 * h:g} mrad: forms {r:.3g} (c = {r / sp:.2f}), balls {r1:.3g}, true {sp:.3g}"
+                       for h, r, r1, sp in rows)
     return Row(
-        f"proof 6-DOF estimate: boxes for Phi within {100 * SCALING_GAP:g} % ({POSE_BRANCH}, 2nd-order forms, c = 2)",
-        t2, "s (estimate)", f"<= {POSE_TIME_LIMIT_S:g} s", t2 <= POSE_TIME_LIMIT_S,
-        note=(f"not a proof run: dB/dx enclosure radius (kg/m) against the true half-spread, {ratios}; "
-              f"largest entry {scale:.3g}; first-order forms grow as h^{p:.2f}: h {1e3 * h1:.3g} mrad, "
-              f"{n1:.2g} boxes; second-order, c = 2: h {1e3 * h2:.3g} mrad, {n2:.2g} boxes "
-              f"x {1e3 * t_box:.1f} ms a box / 2 cores; exact range (c = 1): {n_exact:.2g} boxes, "
-              f"{n_exact * t_box / 2.0:.3g} s; the budget holds for c <= {c_max:.2f} (the 3-joint proof's second-order "
-              f"forms: c = {c3:.2f} at h 10 mrad, UR5 default box, right_down); image widths {np.round(widths, 3).tolist()} rad"),
+        f"proof 6-DOF estimate: boxes for Phi within {100 * SCALING_GAP:g} % ({POSE_BRANCH}, second-order forms)",
+        t_est, "s (estimate)", f"<= {POSE_TIME_LIMIT_S:g} s", t_est <= POSE_TIME_LIMIT_S,
+        note=(f"not a proof run: dB/dx enclosure radius (kg/m, largest entry) against the true half-spread, "
+              f"{ratios}; largest entry {scale:.3g}, goal radius {goal:.3g}; largest h on the grid within it "
+              f"{'none' if best is None else f'{1e3 * best:g} mrad'}: {count:.2g} boxes (uniform refinement of the "
+              f"image's hull) x {1e3 * t_box:.1f} ms a box in forms (batch of {N}) / 2 cores; image widths "
+              f"{np.round(widths, 3).tolist()} rad"),
     )
 
 
