@@ -26,10 +26,12 @@ Rows:
   branch ``left_up_noflip`` and ``worst``; tolerance 10 %, budget 300 s (the issue's target:
   within 10 % in ≤ 300 s). The note gives the gaps of the bounds proved, or why there are none.
   Measured 2026-12-25 (session 14, second-order forms in six variables and the covering of
-  S⁵; 2 cores shared with a test run): on ``left_up_noflip`` the budget ran out after about
-  18 000 boxes with λ_M within 47 %, Φ 4.3 times the sampled value, σ_min(J_x) within 88 %,
-  λ_m not yet bounded away from 0 — the first bounds proved on this box (session 13: none, the
-  root box's face proofs alone took the budget). Not met.
+  S⁵, the Gauss-Seidel contraction on the x forms; quiet machine): on ``left_up_noflip`` the
+  budget ran out after about 26 000 boxes with λ_M within 18 %, Φ 2.05 times the sampled value,
+  σ_min(J_x) within 61 %, λ_m not yet bounded away from 0 — the first bounds proved on this box
+  (session 13: none, the root box's face proofs alone took the budget). Not met. (The row
+  passes a box budget of 10⁷ so that the time limit decides: the default 20 000 boxes ended an
+  earlier run at 275 s.)
 * "proof 6-DOF estimate" (:func:`_row6_scaling`): not a proof run. The ∂B/∂x enclosures of
   the second-order forms (and of the first-order balls) on small joint boxes against the true
   spread, and the box count and time a uniform refinement of the branch image's hull would take
@@ -236,6 +238,8 @@ POSE_E_MAX = 0.025
 POSE_TIME_LIMIT_S = 300.0
 POSE_TOL = 0.10
 POSE_BRANCH = "left_up_noflip"
+#: A box budget the 300 s run cannot reach (the time limit decides, as the target says).
+POSE_MAX_BOXES = 10_000_000
 
 
 def _pose_box(branch: str):  # noqa: ANN202
@@ -257,7 +261,7 @@ def _row6(branch: str) -> Row:
     load0 = _load()
     t0, c0 = time.perf_counter(), _cpu()
     try:
-        p = proven_pose_bounds(arm, box, tol=POSE_TOL, time_limit=POSE_TIME_LIMIT_S)
+        p = proven_pose_bounds(arm, box, tol=POSE_TOL, time_limit=POSE_TIME_LIMIT_S, max_boxes=POSE_MAX_BOXES)
         status, why = "within tol", ""
     except ProofBudgetError as exc:
         p, status, why = exc.partial, "budget ran out", str(exc).split(";")[0]

@@ -362,3 +362,43 @@ def test_a_face_that_cannot_be_enclosed_is_not_said_to_map_inside_the_box() -> N
     assert ("inside the box" in text.split("maps to x")[1][:120]) == inside
     if not inside:
         assert "could not be enclosed" in text
+
+
+def test_batched_contraction_keeps_every_configuration_that_maps_into_the_pose_box(arm):
+    """:meth:`_Arm6Plant.contract_many` (Gauss-Seidel on the second-order x forms): for joint
+    boxes round IK solutions of random poses of the box, every sampled configuration of a box
+    whose x lies in the pose box stays in the contracted box (1e-12 rad slack for the float
+    model), and the contraction cuts at least as much as the ball one on most boxes."""
+    from lyapforce.plant.proof6 import _Arm6Plant
+    from lyapforce.spec import OperationalCoordinates, PoseBox, Workspace
+
+    ws = Workspace(lower=(0.39, -0.01, 0.14), upper=(0.41, 0.01, 0.16), e_max=0.01, branch=BRANCH)
+    box = PoseBox(ws, (-0.02,) * 3, (0.02,) * 3,
+                  OperationalCoordinates(reference_orientation=(np.pi, 0.0, 0.0), length_scale=0.1))
+    arm6 = arm.with_coordinates(box.coordinates)
+    plant = _Arm6Plant(arm6, BRANCH, box)
+    rng = np.random.default_rng(21)
+    lo_x, hi_x = plant.w_lo, plant.w_hi
+    q_c = arm6.ik(0.5 * (lo_x + hi_x), branch=BRANCH)
+    boxes = []
+    for _ in range(24):
+        x = lo_x + (hi_x - lo_x) * rng.uniform(-0.2, 1.2, 6)  # some poses outside the box too
+        q = arm6.ik(x, branch=BRANCH, q_guess=q_c)
+        w = rng.uniform(0.002, 0.03, 6)
+        boxes.append((q - w, q + w))
+    new = plant.contract_many(boxes)
+    old = [plant.contract(a, b) for a, b in boxes]
+    inside_points = 0
+    tighter = 0
+    for (a, b), nw, od in zip(boxes, new, old, strict=True):
+        if nw is not None and od is not None:
+            tighter += bool(np.prod(nw[1] - nw[0]) <= np.prod(od[1] - od[0]) * (1 + 1e-9))
+        for _ in range(200):
+            q = a + (b - a) * rng.random(6)
+            x = arm6.coords(q)
+            if np.all(x >= lo_x) and np.all(x <= hi_x):
+                inside_points += 1
+                assert nw is not None
+                assert np.all(q >= nw[0] - 1e-12) and np.all(q <= nw[1] + 1e-12)
+    assert inside_points > 100
+    assert tighter >= len([1 for nw, od in zip(new, old, strict=True) if nw is not None and od is not None]) // 2

@@ -1249,14 +1249,18 @@ def _evaluate(s: _Search, b: _Box) -> bool:
 def _evaluate_many(s: _Search, boxes: Sequence[_Box]) -> list[bool]:
     """:func:`_evaluate` of each box, their enclosures computed together (``plant.enclose_many``)."""
     keep = []
+    s.count += len(boxes)
+    # (inside a box whose whole image lies in W, the contraction has nothing to cut)
+    need = [b for b in boxes if not b.maps_inside]
+    many_c = getattr(s.plant, "contract_many", None)
+    shrunk = (many_c([(b.lo, b.hi) for b in need]) if many_c is not None
+              else [s.plant.contract(b.lo, b.hi) for b in need])
+    cut = {id(b): c for b, c in zip(need, shrunk, strict=True)}
     for b in boxes:
-        s.count += 1
-        if not b.maps_inside:
-            # (inside a box whose whole image lies in W, the contraction has nothing to cut)
-            shrunk = s.plant.contract(b.lo, b.hi)
-            if shrunk is None:
+        if id(b) in cut:
+            if cut[id(b)] is None:
                 continue
-            b.lo, b.hi = shrunk
+            b.lo, b.hi = cut[id(b)]
         keep.append(b)
     many = getattr(s.plant, "enclose_many", None)
     encs = (many([(b.lo, b.hi) for b in keep]) if many is not None

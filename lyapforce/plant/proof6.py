@@ -687,6 +687,78 @@ class _Arm6Plant:
         (:meth:`_gauss_seidel`); None when it holds none."""
         return self._gauss_seidel(np.asarray(lo, dtype=float), np.asarray(hi, dtype=float), self.w_lo, self.w_hi)
 
+    def contract_many(self, boxes: Sequence[tuple[np.ndarray, np.ndarray]]) -> list[tuple[np.ndarray, np.ndarray] | None]:
+        """:meth:`contract` of each box; with ``batched``, on the second-order ``x`` forms of all of
+        them at once.
+
+        The form gives ``x(q) ∈ C + L (q − q_c)`` over the box, ``L`` its exact float linear
+        coefficients and ``C`` the ball of its centre, quadratic part and remainder; a
+        configuration mapping into the pose box ``X`` has ``L (q − q_c) ∈ X − C``, and one
+        preconditioned Gauss-Seidel pass (``Y ≈ L⁻¹``, ``Y L`` in ball arithmetic) on that
+        system with a point matrix bounds it, as :meth:`_gauss_seidel` does with the interval
+        ``J_x``. A box whose form fails is contracted by :meth:`contract`.
+        """
+        if not self.batched or not boxes:
+            return [self.contract(lo, hi) for lo, hi in boxes]
+        from lyapforce.plant import mrforms, mrforms6
+
+        lo = np.array([b[0] for b in boxes], dtype=float).T
+        hi = np.array([b[1] for b in boxes], dtype=float).T
+        qc = 0.5 * (lo + hi)
+        h = mrforms.half_widths(lo, hi, qc)
+        out = mrforms6.forms6_batch(self.pe.ev, qc, h, self.pe.R0t, float(self.arm.L), full=False)
+        X = out["x"]
+        cm, cr = X.enclosure_parts(mv=True)
+        good = out["x_ok"] & np.all(np.isfinite(cm[:, 0]) & np.isfinite(cr[:, 0]), axis=0)
+        res: list[tuple[np.ndarray, np.ndarray] | None] = []
+        for n, (blo, bhi) in enumerate(boxes):
+            Lf = X.m[:, 0, 1:7, n]
+            if not good[n] or not np.all(np.isfinite(Lf)):
+                res.append(self.contract(blo, bhi))
+                continue
+            try:
+                Yf = np.linalg.inv(Lf)
+            except np.linalg.LinAlgError:
+                res.append(self.contract(blo, bhi))
+                continue
+            if not np.all(np.isfinite(Yf)):
+                res.append(self.contract(blo, bhi))
+                continue
+            res.append(self._gauss_seidel_linear(np.asarray(blo, dtype=float), np.asarray(bhi, dtype=float),
+                                                 qc[:, n], Lf, Yf, cm[:, 0, n], cr[:, 0, n]))
+        return res
+
+    def _gauss_seidel_linear(self, qlo: np.ndarray, qhi: np.ndarray, qc: np.ndarray, Lf: np.ndarray,
+                             Yf: np.ndarray, cm: np.ndarray, cr: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """One preconditioned Gauss-Seidel pass on ``L dq ∈ X − C`` (:meth:`contract_many`)."""
+        n = 6
+        Y = arb_mat([[float(v) for v in row] for row in Yf])
+        A = Y * arb_mat([[float(v) for v in row] for row in Lf])
+        r = [hull(float(self.w_lo[i]), float(self.w_hi[i])) - arb(float(cm[i]), float(cr[i])) for i in range(n)]
+        b = []
+        for k in range(n):
+            acc = arb(0)
+            for j in range(n):
+                acc = acc + Y[k, j] * r[j]
+            b.append(acc)
+        dq = [hull(float(qlo[k]), float(qhi[k])) - float(qc[k]) for k in range(n)]
+        for k in range(n):
+            if A[k, k].contains(0):
+                continue
+            rest = b[k]
+            for j in range(n):
+                if j != k:
+                    rest = rest - A[k, j] * dq[j]
+            cand = rest / A[k, k]
+            if not cand.overlaps(dq[k]):
+                return None
+            dq[k] = cand.intersection(dq[k])
+        new_lo = np.array([max(qlo[k], down(dq[k] + float(qc[k]))) for k in range(n)])
+        new_hi = np.array([min(qhi[k], up(dq[k] + float(qc[k]))) for k in range(n)])
+        if np.any(new_lo > new_hi):
+            return None
+        return new_lo, new_hi
+
     def _gauss_seidel(self, qlo: np.ndarray, qhi: np.ndarray, xlo: np.ndarray,
                       xhi: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """A joint box holding every configuration of ``[qlo, qhi]`` that maps into the pose box
