@@ -466,6 +466,34 @@ class _Enclosure:
     D_mv: tuple | None = None  # (centres, slopes, steps): D_i ∈ centres_i + Σ slopes_i[n] steps_n
 
 
+def _gauss_seidel_pass(A: arb_mat, b: list[arb], dq: list[arb], lo: np.ndarray, hi: np.ndarray,
+                       qc: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """One Gauss-Seidel pass on ``A dq ∋ b`` over the box ``[lo, hi]`` (``dq = q − qc``, balls).
+
+    Every ``dq`` of the box with ``A' dq = b'`` for some ``A' ∈ A``, ``b' ∈ b`` satisfies
+    ``dq_k ∈ (b_k − Σ_{j≠k} A_kj dq_j) / A_kk`` whenever ``A_kk`` excludes 0; each ``dq_k`` is
+    met with that in turn. Returns the box holding them, or None when it holds none.
+    """
+    n = len(dq)
+    dq = list(dq)
+    for k in range(n):
+        if A[k, k].contains(0):
+            continue
+        rest = b[k]
+        for j in range(n):
+            if j != k:
+                rest = rest - A[k, j] * dq[j]
+        cand = rest / A[k, k]
+        if not cand.overlaps(dq[k]):
+            return None
+        dq[k] = cand.intersection(dq[k])
+    new_lo = np.array([max(lo[k], down(dq[k] + float(qc[k]))) for k in range(n)])
+    new_hi = np.array([min(hi[k], up(dq[k] + float(qc[k]))) for k in range(n)])
+    if np.any(new_lo > new_hi):
+        return None
+    return new_lo, new_hi
+
+
 def _operational(J: arb_mat, M: arb_mat, dJ, dM) -> tuple[arb_mat, arb_mat, tuple[arb_mat, ...]]:  # noqa: ANN001
     """``J^{-1}``, ``B`` (3a) and ``∂B/∂x_i`` (the formula of :mod:`lyapforce.plant.robots`).
 
@@ -675,23 +703,7 @@ class _ChainPlant:
         A = Y * kq.J
         r = [hull(self.w_lo[i], self.w_hi[i]) - pc[i] for i in range(3)]
         b = [Y[k, 0] * r[0] + Y[k, 1] * r[1] + Y[k, 2] * r[2] for k in range(3)]
-        dq = [Q[k] - float(qc[k]) for k in range(3)]
-        for k in range(3):
-            if A[k, k].contains(0):
-                continue
-            rest = b[k]
-            for j in range(3):
-                if j != k:
-                    rest = rest - A[k, j] * dq[j]
-            cand = rest / A[k, k]
-            if not cand.overlaps(dq[k]):
-                return None
-            dq[k] = cand.intersection(dq[k])
-        new_lo = np.array([max(lo[k], down(dq[k] + float(qc[k]))) for k in range(3)])
-        new_hi = np.array([min(hi[k], up(dq[k] + float(qc[k]))) for k in range(3)])
-        if np.any(new_lo > new_hi):
-            return None
-        return new_lo, new_hi
+        return _gauss_seidel_pass(A, b, [Q[k] - float(qc[k]) for k in range(3)], lo, hi, qc)
 
     def enclose(self, lo: np.ndarray, hi: np.ndarray) -> _Enclosure | str | None:
         """Enclosures over the joint box, ``"outside"`` if it misses the workspace, None if

@@ -98,6 +98,7 @@ from lyapforce.plant.proof import (
     _check_engine,
     _check_tol,
     _Enclosure,
+    _gauss_seidel_pass,
     _Search,
     _seed_attained,
     _worst_case,
@@ -742,22 +743,7 @@ class _Arm6Plant:
                 acc = acc + Y[k, j] * r[j]
             b.append(acc)
         dq = [hull(float(qlo[k]), float(qhi[k])) - float(qc[k]) for k in range(n)]
-        for k in range(n):
-            if A[k, k].contains(0):
-                continue
-            rest = b[k]
-            for j in range(n):
-                if j != k:
-                    rest = rest - A[k, j] * dq[j]
-            cand = rest / A[k, k]
-            if not cand.overlaps(dq[k]):
-                return None
-            dq[k] = cand.intersection(dq[k])
-        new_lo = np.array([max(qlo[k], down(dq[k] + float(qc[k]))) for k in range(n)])
-        new_hi = np.array([min(qhi[k], up(dq[k] + float(qc[k]))) for k in range(n)])
-        if np.any(new_lo > new_hi):
-            return None
-        return new_lo, new_hi
+        return _gauss_seidel_pass(A, b, dq, qlo, qhi, qc)
 
     def _gauss_seidel(self, qlo: np.ndarray, qhi: np.ndarray, xlo: np.ndarray,
                       xhi: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
@@ -795,23 +781,7 @@ class _Arm6Plant:
             for j in range(n):
                 acc = acc + Y[k, j] * r[j]
             b.append(acc)
-        dq = [Q[k] - float(qc[k]) for k in range(n)]
-        for k in range(n):
-            if A[k, k].contains(0):
-                continue
-            rest = b[k]
-            for j in range(n):
-                if j != k:
-                    rest = rest - A[k, j] * dq[j]
-            cand = rest / A[k, k]
-            if not cand.overlaps(dq[k]):
-                return None
-            dq[k] = cand.intersection(dq[k])
-        new_lo = np.array([max(qlo[k], down(dq[k] + float(qc[k]))) for k in range(n)])
-        new_hi = np.array([min(qhi[k], up(dq[k] + float(qc[k]))) for k in range(n)])
-        if np.any(new_lo > new_hi):
-            return None
-        return new_lo, new_hi
+        return _gauss_seidel_pass(A, b, [Q[k] - float(qc[k]) for k in range(n)], qlo, qhi, qc)
 
     def enclose(self, lo: np.ndarray, hi: np.ndarray) -> _Enclosure | str | None:
         """Enclosures over the joint box (:meth:`PoseEvaluator.enclose`); ``"outside"`` if its
