@@ -560,6 +560,104 @@ class _Ball:
 
 
 # --------------------------------------------------------------------------- the chain, batched
+class ChainForms:
+    """The chain's frames, point Jacobians and ``B_Q`` in forms over a batch of joint boxes.
+
+    The operations of :meth:`lyapforce.plant.intervals.ChainEvaluator._evaluate_forms` for an
+    all-revolute chain of n joints (shared by :func:`forms_batch`, three joints, and
+    :func:`lyapforce.plant.mrforms6.forms6_batch`, six): world rotations ``Rw``, origins ``ow``,
+    axes ``zw`` and their skew forms ``W`` of the joint frames, and the operational point ``pf``.
+
+    Parameters
+    ----------
+    ev : ChainEvaluator
+    q : list of BForm
+        The joint variables (:meth:`BForm.variables`).
+    ctx : Ctx
+    """
+
+    def __init__(self, ev, q: list[BForm], ctx: Ctx) -> None:  # noqa: ANN001 - ChainEvaluator
+        c = ev.c
+        n = c.n
+        self.c, self.n, self.sup, self.ctx = c, n, ev.support, ctx
+        eye = np.eye(3)
+        Rp = [np.asarray(R, dtype=float) for R in c.R_place]
+        pp = [np.asarray(p, dtype=float).reshape(3, 1) for p in c.p_place]
+        ax = [np.asarray(a, dtype=float).reshape(3, 1) for a in c.axis]
+        Ks = [_np_skew(np.asarray(a, dtype=float)) for a in c.axis]
+        # [a]_×² as a form: its products' rounding (none for a coordinate axis) goes into the remainder
+        K2s = [BForm.const(K, ctx) @ K for K in Ks]
+        Rw: list = [None] * n
+        ow: list = [None] * n
+        zw: list = [None] * n
+        for i in range(n):
+            par = c.parent[i]
+            if par < 0:
+                Rpre = BForm.const(Rp[i], ctx)
+                o = BForm.const(pp[i], ctx)
+            else:
+                Rpre = Rw[par] @ Rp[i]
+                o = ow[par] + Rw[par] @ pp[i]
+            s, co = q[i].sin_cos()
+            Rj = s.times(BForm.const(Ks[i], ctx)) + (1.0 - co).times(K2s[i]) + eye
+            Rw[i] = Rpre @ Rj
+            ow[i] = o
+            zw[i] = Rpre @ ax[i]
+        self.Rw, self.ow, self.zw = Rw, ow, zw
+        self.W = [z.skew() for z in zw]
+        f = c.frame_joint
+        self.pf = ow[f] + Rw[f] @ np.asarray(c.p_frame, dtype=float).reshape(3, 1)
+        self.Zc = BForm.hstack(zw, ctx)
+
+    def point_jacobian(self, a: BForm, body: int) -> BForm:
+        """``[z_k × (a − o_k)]_k`` (zero for the joints not supporting ``body``), 3×n."""
+        W, ow, sup = self.W, self.ow, self.sup
+        return BForm.hstack([W[k] @ (a - ow[k]) if k in sup[body] else None for k in range(self.n)], self.ctx)
+
+    def d_point_jacobian(self, A: BForm, body: int, m: int) -> BForm | None:
+        """``∂A/∂q_m`` of the point Jacobian ``A`` of a point of ``body``: column ``k`` is
+        ``z_m × A_k`` if ``m`` supports ``k``, ``z_k × A_m`` if not (both supporting ``body``);
+        None when ``m`` does not support ``body`` (the derivative is zero)."""
+        W, sup, n = self.W, self.sup, self.n
+        if m not in sup[body]:
+            return None
+        out = (W[m] @ A).mask([k in sup[body] and m in sup[k] for k in range(n)])
+        cols: list = [None] * n
+        Am = A.col(m)
+        extra = False
+        for k in sup[body]:
+            if m not in sup[k]:
+                cols[k] = W[k] @ Am
+                extra = True
+        if extra:
+            t = BForm.hstack(cols, self.ctx)
+            out = t if out is None else out + t
+        return BForm.const(np.zeros((3, n)), self.ctx) if out is None else out
+
+    def inertia(self) -> tuple[BForm, list]:
+        """``B_Q`` and ``∂B_Q/∂q_m`` (None where zero), the body sum of :meth:`_evaluate_forms`."""
+        c, sup, n, ctx, W, Rw, ow = self.c, self.sup, self.n, self.ctx, self.W, self.Rw, self.ow
+        M = BForm.const(np.diag(np.asarray(c.armature, dtype=float)), ctx)
+        dM: list = [None] * n
+        for j in range(n):
+            cm = ow[j] + Rw[j] @ np.asarray(c.lever[j], dtype=float).reshape(3, 1)
+            Jv = self.point_jacobian(cm, j)
+            Jw = self.Zc.mask([k in sup[j] for k in range(n)])
+            Iw = (Rw[j] @ np.asarray(c.inertia[j], dtype=float)) @ Rw[j].T()
+            IJw = Iw @ Jw
+            M = M + (Jv.T() @ Jv).scale(float(c.mass[j])) + Jw.T() @ IJw
+            for m in sup[j]:
+                dJv = self.d_point_jacobian(Jv, j, m)
+                t1 = dJv.T() @ Jv
+                G_ = (W[m] @ Jw).T() @ IJw
+                NG = G_.mask([not (k in sup[j] and m in sup[k] and k != m) for k in range(n)], rows=True)
+                term = (t1 + t1.T()).scale(float(c.mass[j]))
+                if NG is not None:
+                    term = term - (NG + NG.T())
+                dM[m] = term if dM[m] is None else dM[m] + term
+        return M, dM
+
+
 def forms_batch(ev, qc: np.ndarray, h: np.ndarray) -> dict:  # noqa: ANN001 - ChainEvaluator
     """``p, J, ∂J/∂q, B_Q, ∂B_Q/∂q``, then ``J^{-1}, B, D_i`` in forms over a batch of joint boxes.
 
@@ -583,75 +681,13 @@ def forms_batch(ev, qc: np.ndarray, h: np.ndarray) -> dict:  # noqa: ANN001 - Ch
     """
     c = ev.c
     ctx = Ctx(h)
-    sup = ev.support
     q = BForm.variables(np.asarray(qc, dtype=float), ctx)
-    eye = np.eye(3)
-    Rp = [np.asarray(R, dtype=float) for R in c.R_place]
-    pp = [np.asarray(p, dtype=float).reshape(3, 1) for p in c.p_place]
-    ax = [np.asarray(a, dtype=float).reshape(3, 1) for a in c.axis]
-    Ks = [_np_skew(np.asarray(a, dtype=float)) for a in c.axis]
-    # [a]_×² as a form: its products' rounding (none for a coordinate axis) goes into the remainder
-    K2s = [BForm.const(K, ctx) @ K for K in Ks]
-    Rw: list = [None] * 3
-    ow: list = [None] * 3
-    zw: list = [None] * 3
-    for i in range(3):
-        par = c.parent[i]
-        if par < 0:
-            Rpre = BForm.const(Rp[i], ctx)
-            o = BForm.const(pp[i], ctx)
-        else:
-            Rpre = Rw[par] @ Rp[i]
-            o = ow[par] + Rw[par] @ pp[i]
-        s, co = q[i].sin_cos()
-        Rj = s.times(BForm.const(Ks[i], ctx)) + (1.0 - co).times(K2s[i]) + eye
-        Rw[i] = Rpre @ Rj
-        ow[i] = o
-        zw[i] = Rpre @ ax[i]
-    W = [z.skew() for z in zw]
+    ch = ChainForms(ev, q, ctx)
     f = c.frame_joint
-    pf = ow[f] + Rw[f] @ np.asarray(c.p_frame, dtype=float).reshape(3, 1)
-
-    def point_jacobian(a: BForm, body: int) -> BForm:
-        return BForm.hstack([W[k] @ (a - ow[k]) if k in sup[body] else None for k in range(3)], ctx)
-
-    def d_point_jacobian(A: BForm, body: int, m: int) -> BForm | None:
-        if m not in sup[body]:
-            return None
-        out = (W[m] @ A).mask([k in sup[body] and m in sup[k] for k in range(3)])
-        cols: list = [None] * 3
-        Am = A.col(m)
-        extra = False
-        for k in sup[body]:
-            if m not in sup[k]:
-                cols[k] = W[k] @ Am
-                extra = True
-        if extra:
-            t = BForm.hstack(cols, ctx)
-            out = t if out is None else out + t
-        return BForm.const(np.zeros((3, 3)), ctx) if out is None else out
-
-    J = point_jacobian(pf, f)
-    dJ = [d_point_jacobian(J, f, m) for m in range(3)]
-    Zc = BForm.hstack(zw, ctx)
-    M = BForm.const(np.diag(np.asarray(c.armature, dtype=float)), ctx)
-    dM: list = [None, None, None]
-    for j in range(3):
-        cm = ow[j] + Rw[j] @ np.asarray(c.lever[j], dtype=float).reshape(3, 1)
-        Jv = point_jacobian(cm, j)
-        Jw = Zc.mask([k in sup[j] for k in range(3)])
-        Iw = (Rw[j] @ np.asarray(c.inertia[j], dtype=float)) @ Rw[j].T()
-        IJw = Iw @ Jw
-        M = M + (Jv.T() @ Jv).scale(float(c.mass[j])) + Jw.T() @ IJw
-        for m in sup[j]:
-            dJv = d_point_jacobian(Jv, j, m)
-            t1 = dJv.T() @ Jv
-            G_ = (W[m] @ Jw).T() @ IJw
-            NG = G_.mask([not (k in sup[j] and m in sup[k] and k != m) for k in range(3)], rows=True)
-            term = (t1 + t1.T()).scale(float(c.mass[j]))
-            if NG is not None:
-                term = term - (NG + NG.T())
-            dM[m] = term if dM[m] is None else dM[m] + term
+    pf = ch.pf
+    J = ch.point_jacobian(pf, f)
+    dJ = [ch.d_point_jacobian(J, f, m) for m in range(3)]
+    M, dM = ch.inertia()
     zero = BForm.const(np.zeros((3, 3)), ctx)
     dJ = [zero if d is None else d for d in dJ]
     dM = [zero if d is None else d for d in dM]

@@ -49,7 +49,7 @@ from fractions import Fraction
 import numpy as np
 from flint import arb, arb_mat, fmpq
 
-from lyapforce.plant.mrforms import BForm, Ctx, _dn, _np_skew, _up, _upn, mr_of
+from lyapforce.plant.mrforms import BForm, ChainForms, Ctx, _dn, _up, _upn, mr_of
 from lyapforce.plant.so3series import COS_THETA_MIN, asinc_coeffs, jlinv_coeffs
 
 __all__ = ["forms6_batch", "series_of", "ball_form", "ASINC", "JLINV_C"]
@@ -268,78 +268,29 @@ def _forms6(ev, qc: np.ndarray, h: np.ndarray, R0t: arb_mat, L: float, full: boo
     sup = ev.support
     q = BForm.variables(np.asarray(qc, dtype=float), ctx)
     eye = np.eye(3)
-    Ks = [_np_skew(np.asarray(a, dtype=float)) for a in c.axis]
-    K2s = [BForm.const(K, ctx) @ K for K in Ks]
-    Rw: list = [None] * n
-    ow: list = [None] * n
-    zw: list = [None] * n
-    for i in range(n):
-        par = c.parent[i]
-        Rp = np.asarray(c.R_place[i], dtype=float)
-        pp = np.asarray(c.p_place[i], dtype=float).reshape(3, 1)
-        if par < 0:
-            Rpre, o = BForm.const(Rp, ctx), BForm.const(pp, ctx)
-        else:
-            Rpre, o = Rw[par] @ Rp, ow[par] + Rw[par] @ pp
-        s, co = q[i].sin_cos()
-        Rj = s.times(BForm.const(Ks[i], ctx)) + (1.0 - co).times(K2s[i]) + eye
-        Rw[i] = Rpre @ Rj
-        ow[i] = o
-        zw[i] = Rpre @ np.asarray(c.axis[i], dtype=float).reshape(3, 1)
-    W = [z.skew() for z in zw]
+    ch = ChainForms(ev, q, ctx)
+    W = ch.W
     f = c.frame_joint
-    pf = ow[f] + Rw[f] @ np.asarray(c.p_frame, dtype=float).reshape(3, 1)
-    Rt = Rw[f] @ np.asarray(c.R_frame, dtype=float)
+    pf = ch.pf
+    Rt = ch.Rw[f] @ np.asarray(c.R_frame, dtype=float)
     phi = _log_forms(Rt, R0t, ctx)
     x = _vstack(pf, phi.scale(L))
     x_ok = ctx.ok.copy()  # the boxes whose x is enclosed (the steps below may fail others)
     if not full:
         return {"ctx": ctx, "x": x, "phi": phi, "x_ok": x_ok}
 
-    def point_jacobian(a: BForm, body: int) -> BForm:
-        return BForm.hstack([W[k] @ (a - ow[k]) if k in sup[body] else None for k in range(n)], ctx)
-
-    def d_columns(A: BForm, body: int, m: int, point: bool) -> BForm:
-        """∂A/∂q_m of a point Jacobian (``point``) or of the angular Jacobian A of ``body``."""
-        if m not in sup[body]:
-            return _zeros(3, n, ctx)
-        out = (W[m] @ A).mask([k in sup[body] and m in sup[k] for k in range(n)])
-        if point:
-            cols: list = [None] * n
-            Am = A.col(m)
-            extra = False
-            for k in sup[body]:
-                if m not in sup[k]:
-                    cols[k] = W[k] @ Am
-                    extra = True
-            if extra:
-                t = BForm.hstack(cols, ctx)
-                out = t if out is None else out + t
+    def d_angular(A: BForm, m: int) -> BForm:
+        """``∂J_ω/∂q_m`` of the tool's angular Jacobian: column k is ``z_m × z_k`` when joint
+        ``m`` supports joint ``k`` (``z_m × z_m = 0``), else zero."""
+        out = (W[m] @ A).mask([k in sup[f] and m in sup[k] for k in range(n)])
         return _zeros(3, n, ctx) if out is None else out
 
-    Jv = point_jacobian(pf, f)
-    Zc = BForm.hstack(zw, ctx)
-    Jw = Zc.mask([k in sup[f] for k in range(n)])
-    dJv = [d_columns(Jv, f, m, True) for m in range(n)]
-    dJw = [d_columns(Jw, f, m, False) for m in range(n)]
-    M = BForm.const(np.diag(np.asarray(c.armature, dtype=float)), ctx)
-    dM: list = [None] * n
-    for j in range(n):
-        cm = ow[j] + Rw[j] @ np.asarray(c.lever[j], dtype=float).reshape(3, 1)
-        Jvj = point_jacobian(cm, j)
-        Jwj = Zc.mask([k in sup[j] for k in range(n)])
-        Iw = (Rw[j] @ np.asarray(c.inertia[j], dtype=float)) @ Rw[j].T()
-        IJw = Iw @ Jwj
-        M = M + (Jvj.T() @ Jvj).scale(float(c.mass[j])) + Jwj.T() @ IJw
-        for m in sup[j]:
-            dJvj = d_columns(Jvj, j, m, True)
-            t1 = dJvj.T() @ Jvj
-            G_ = (W[m] @ Jwj).T() @ IJw
-            NG = G_.mask([not (k in sup[j] and m in sup[k] and k != m) for k in range(n)], rows=True)
-            term = (t1 + t1.T()).scale(float(c.mass[j]))
-            if NG is not None:
-                term = term - (NG + NG.T())
-            dM[m] = term if dM[m] is None else dM[m] + term
+    Jv = ch.point_jacobian(pf, f)
+    Jw = ch.Zc.mask([k in sup[f] for k in range(n)])
+    dJv = [ch.d_point_jacobian(Jv, f, m) for m in range(n)]
+    dJv = [_zeros(3, n, ctx) if d is None else d for d in dJv]
+    dJw = [d_angular(Jw, m) for m in range(n)]
+    M, dM = ch.inertia()
     dM = [_zeros(n, n, ctx) if d is None else d for d in dM]
     # -- the coordinates: φ = log(R R₀ᵀ), J_l(φ)⁻¹, x, J_x and its partials
     u = phi.T() @ phi

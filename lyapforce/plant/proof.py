@@ -1470,15 +1470,18 @@ def _split(plant: _ChainPlant | _PointPlant, b: _Box) -> tuple[np.ndarray, np.nd
 
 
 def _unbounded_text(boxes: list[_Box]) -> str:
-    """Why a search out of budget has no bounds to give: the boxes still without an enclosure."""
-    open_ = sum(b.enc is None for b in boxes)
+    """Why a search out of budget has no bounds to give: the boxes still without an enclosure,
+    or whose σ_min(J) is not yet proved positive (hypothesis (ii) of the reachability proof)."""
+    open_ = sum(b.enc is None or not b.sigma > 0.0 for b in boxes)
     return (f", and no bound is proved yet: {open_} of its {len(boxes)} boxes still have no enclosure "
             "(too wide for the interval arithmetic, or a Jacobian that may be singular in them)")
 
 
 def _partial(s: _Search, boxes: list[_Box]) -> ProvenBounds | None:
-    """The valid bounds over ``boxes`` when a budget ends the search (None if some box is unbounded)."""
-    if not boxes or any(b.enc is None for b in boxes) or not s.att.known:
+    """The valid bounds over ``boxes`` when a budget ends the search; None if some box is
+    unbounded or its σ_min(J) is not proved positive (the reachability proof's hypothesis (ii)
+    does not hold yet, so no bound is reported)."""
+    if not boxes or any(b.enc is None or not b.sigma > 0.0 for b in boxes) or not s.att.known:
         return None
     return _assemble(s, boxes)
 

@@ -73,6 +73,7 @@ from flint import arb, arb_mat, fmpq
 
 from lyapforce import tolerances as tol_mod
 from lyapforce.errors import ProofBudgetError, ProofCoverageError, RobotModelError, SpecError
+from lyapforce.plant import mrforms, mrforms6
 from lyapforce.plant.bounds import BoundsResult, compute_pose_bounds, coordinates_document
 from lyapforce.plant.intervals import (
     ChainEvaluator,
@@ -610,19 +611,21 @@ class _Arm6Plant:
                 stack.append((a2, b))
         return True
 
+    def _forms(self, boxes: Sequence[tuple[np.ndarray, np.ndarray]], *, full: bool) -> tuple[dict, np.ndarray, np.ndarray]:
+        """:func:`lyapforce.plant.mrforms6.forms6_batch` over the boxes ``(lo, hi)``: ``(out, qc, h)``."""
+        lo = np.array([b[0] for b in boxes], dtype=float).T
+        hi = np.array([b[1] for b in boxes], dtype=float).T
+        qc = 0.5 * (lo + hi)
+        h = mrforms.half_widths(lo, hi, qc)
+        return mrforms6.forms6_batch(self.pe.ev, qc, h, self.pe.R0t, float(self.arm.L), full=full), qc, h
+
     def _misses_many(self, pieces: list[tuple[np.ndarray, np.ndarray]]) -> list[bool]:
         """:meth:`_misses` of each piece: with ``batched``, ``x`` in second-order forms of all of
         them at once (:func:`lyapforce.plant.mrforms6.forms6_batch`, ``full=False``); a piece
         whose forms fail is decided by the ball enclosure."""
         if not self.batched:
             return [self._misses(a, b) for a, b in pieces]
-        from lyapforce.plant import mrforms, mrforms6
-
-        lo = np.array([p[0] for p in pieces], dtype=float).T
-        hi = np.array([p[1] for p in pieces], dtype=float).T
-        qc = 0.5 * (lo + hi)
-        h = mrforms.half_widths(lo, hi, qc)
-        out = mrforms6.forms6_batch(self.pe.ev, qc, h, self.pe.R0t, float(self.arm.L), full=False)
+        out, _qc, _h = self._forms(pieces, full=False)
         xm, xr = out["x"].enclosure_parts()
         xm, xr = xm[:, 0], xr[:, 0]
         good = out["ctx"].ok & np.all(np.isfinite(xm) & np.isfinite(xr), axis=0)
@@ -701,13 +704,7 @@ class _Arm6Plant:
         """
         if not self.batched or not boxes:
             return [self.contract(lo, hi) for lo, hi in boxes]
-        from lyapforce.plant import mrforms, mrforms6
-
-        lo = np.array([b[0] for b in boxes], dtype=float).T
-        hi = np.array([b[1] for b in boxes], dtype=float).T
-        qc = 0.5 * (lo + hi)
-        h = mrforms.half_widths(lo, hi, qc)
-        out = mrforms6.forms6_batch(self.pe.ev, qc, h, self.pe.R0t, float(self.arm.L), full=False)
+        out, qc, _h = self._forms(boxes, full=False)
         X = out["x"]
         cm, cr = X.enclosure_parts(mv=True)
         good = out["x_ok"] & np.all(np.isfinite(cm[:, 0]) & np.isfinite(cr[:, 0]), axis=0)
@@ -812,13 +809,7 @@ class _Arm6Plant:
         """
         if not self.batched or not boxes:
             return [self.enclose(lo, hi) for lo, hi in boxes]
-        from lyapforce.plant import mrforms, mrforms6
-
-        lo = np.array([b[0] for b in boxes], dtype=float).T
-        hi = np.array([b[1] for b in boxes], dtype=float).T
-        qc = 0.5 * (lo + hi)
-        h = mrforms.half_widths(lo, hi, qc)
-        out = mrforms6.forms6_batch(self.pe.ev, qc, h, self.pe.R0t, float(self.arm.L))
+        out, qc, h = self._forms(boxes, full=True)
         parts = {k: (out[k].enclosure_parts(), out[k].enclosure_parts(mv=True)) for k in ("B", "Jx")}
         Dparts = [F.enclosure_parts() for F in out["D"]]
         xm, xr = out["x"].enclosure_parts()
