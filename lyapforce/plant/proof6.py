@@ -733,12 +733,8 @@ class _Arm6Plant:
         Y = arb_mat([[float(v) for v in row] for row in Yf])
         A = Y * arb_mat([[float(v) for v in row] for row in Lf])
         r = [hull(float(self.w_lo[i]), float(self.w_hi[i])) - arb(float(cm[i]), float(cr[i])) for i in range(n)]
-        b = []
-        for k in range(n):
-            acc = arb(0)
-            for j in range(n):
-                acc = acc + Y[k, j] * r[j]
-            b.append(acc)
+        Yr = Y * arb_mat([[v] for v in r])
+        b = [Yr[k, 0] for k in range(n)]
         dq = [hull(float(qlo[k]), float(qhi[k])) - float(qc[k]) for k in range(n)]
         return _gauss_seidel_pass(A, b, dq, qlo, qhi, qc)
 
@@ -772,12 +768,8 @@ class _Arm6Plant:
         Y = arb_mat([[float(v) for v in row] for row in Yf])
         A = Y * JQ
         r = [hull(float(xlo[i]), float(xhi[i])) - xc[i] for i in range(n)]
-        b = []
-        for k in range(n):
-            acc = arb(0)
-            for j in range(n):
-                acc = acc + Y[k, j] * r[j]
-            b.append(acc)
+        Yr = Y * arb_mat([[v] for v in r])
+        b = [Yr[k, 0] for k in range(n)]
         return _gauss_seidel_pass(A, b, [Q[k] - float(qc[k]) for k in range(n)], qlo, qhi, qc)
 
     def enclose(self, lo: np.ndarray, hi: np.ndarray) -> _Enclosure | str | None:
