@@ -122,3 +122,33 @@ def test_forms_refuse_a_box_where_cos_theta_is_not_proved(arm6):
     q[4] += 1.6  # the wrist tilted by about 92°
     out = m6.forms6_batch(pe.ev, np.stack([q0, q], axis=1), np.full((6, 2), 0.001), pe.R0t, 0.1)
     assert out["ctx"].ok.tolist() == [True, False]
+
+
+def test_the_log_series_holds_up_to_the_orientation_limit():
+    """Review: with 60 terms the third derivative's tail bound failed from t = sin²θ ≈ 0.952
+    (θ ≈ 77.5°), below the 84° the pose boxes admit. The series now takes enough terms: at
+    t = 0.5, 0.95, 0.975 and 0.985 (θ up to 83°) the form is enclosed, and holds
+    asin(√t)/√t (math library, 1e-15 slack) at points of the box on both sides of t_c."""
+    import math
+
+    N = 4
+    ctx = Ctx(np.full((6, N), 1e-4))
+    m = np.zeros((1, 1, 28, N))
+    m[0, 0, 0] = [0.5, 0.95, 0.975, 0.985]
+    m[0, 0, 1] = 0.1
+    T = BForm(m, np.zeros((1, 1, N)), ctx)
+    F = m6.series_of(T, m6.ASINC, 0, float(np.nextafter(1.0 - 0.01 * (1 - 2.0**-40), 2.0)))
+    assert ctx.ok.all()
+    for n in range(N):
+        for d in (-1e-4, 0.0, 1e-4):
+            dq = np.zeros(6)
+            dq[0] = d
+            t = float(m[0, 0, 0, n]) + 0.1 * d
+            v, r = _value(F, n, dq)
+            assert abs(v[0, 0] - math.asin(math.sqrt(t)) / math.sqrt(t)) <= r[0, 0] + 1e-15
+    # a negative centre (not a sum of squares) is refused, not evaluated at 0
+    m2 = m.copy()
+    m2[0, 0, 0, 0] = -1e-3
+    ctx2 = Ctx(np.full((6, N), 1e-4))
+    m6.series_of(BForm(m2, np.zeros((1, 1, N)), ctx2), m6.JLINV_C, 0)
+    assert ctx2.ok.tolist() == [False, True, True, True]

@@ -35,9 +35,9 @@ denominator's); ``asin(√t)/√t`` has ``C = c_{n+1}``, ``ρ = 1`` (decreasing 
 
 :func:`forms6_batch` evaluates all of it; the tests compare it with
 :class:`lyapforce.plant.operational.Arm6` at random points of random boxes. The proof's
-search does not use these forms yet (its enclosures are the first-order balls of
-:mod:`lyapforce.plant.proof6`); :func:`forms6_batch` is where its second-order ``∂B/∂x``
-will come from.
+default engine takes its enclosures, its "outside" tests, its face proofs and its
+contractions from these forms (:class:`lyapforce.plant.proof6._Arm6Plant`); the first-order
+balls of :mod:`lyapforce.plant.proof6` are the reference engine.
 """
 
 from __future__ import annotations
@@ -100,17 +100,20 @@ class _Series:
         n = self.n
         C, rho = self._C(), self._rho()
         b = arb(max(0.0, _upn(np.array(float(t.upper()))).item()))
-        q = arb((n + 2) / (n + 1)) ** r * rho * b
+        q = (arb(n + 2) / (n + 1)) ** r * rho * b  # the ratio as an exact ball, not a rounded float
         if not q < 1:
             return arb(0, math.inf)
         bound = C * rho**r * arb(n + 1) ** r * (rho * b) ** (n + 1 - r) / (1 - q)
-        hi = float(bound.upper())
+        hi = _upn(np.array(float(bound.upper()))).item()  # ≥ the upper end at any working precision
         return arb(hi / 2, _upn(np.array(hi / 2)).item())
 
 
-def _asinc_series(t_max: float) -> _Series:
-    del t_max  # the domain is checked by the caller; the tails are bounded where they are used
-    n = 60  # the tail at t = 1/2 is below 1e-16 of the sum
+def _asinc_series(b_max: float) -> _Series:
+    """The series of ``asin(√t)/√t`` with enough terms that the tail bound of the third
+    derivative (``(n+2)/(n+1))³ b < 1``) holds up to ``t = b_max < 1``."""
+    n = 60  # the tail at t = 1/2 is below 1e-16 of the sum; the bound holds to t ≈ 0.95
+    while n < 2000 and ((n + 2) / (n + 1)) ** 5 * b_max >= 0.999:
+        n *= 2
     cs = asinc_coeffs(n + 1)
     last = cs[-1]
     return _Series(cs[:-1], lambda: arb(fmpq(last.numerator, last.denominator)), lambda: arb(1))
@@ -143,12 +146,8 @@ def series_of(T: BForm, which: str, order: int = 0, t_max: float | None = None) 
         A box where ``T``'s range leaves the series' domain is marked not enclosed (``ctx.ok``).
     """
     ctx = T.ctx
-    if which == ASINC:
-        if t_max is None or not t_max < 1.0:
-            raise ValueError("ASINC needs t_max < 1")
-        ser = _asinc_series(t_max)
-    else:
-        ser = _jlinv_series()
+    if which == ASINC and (t_max is None or not t_max < 1.0):
+        raise ValueError("ASINC needs t_max < 1")
     tc = T.m[0, 0, 0].copy()
     delta = _minus_centre(T)
     mid, rad = delta.enclosure_parts()
@@ -160,17 +159,22 @@ def series_of(T: BForm, which: str, order: int = 0, t_max: float | None = None) 
     f = np.zeros((3, 2, N))
     f3 = np.zeros(N)
     b_hi = np.maximum(np.abs(t_lo), np.abs(t_hi))  # |f'''(t)| <= f'''(|t|): non-negative coefficients
-    ok = np.isfinite(b_hi)
+    # the series are evaluated at t_c ≥ 0 (both callers pass sums of squares, whose constant
+    # coefficient is a sum of float squares); a box where it is not is not enclosed
+    ok = np.isfinite(b_hi) & (tc >= 0.0)
     if which == ASINC:
         ok &= b_hi <= t_max
+        ser = _asinc_series(float(np.max(b_hi[ok])) if ok.any() else 0.0)
+    else:
+        ser = _jlinv_series()
     for n in range(N):
         if not ok[n]:
             f3[n] = np.inf
             continue
-        tcn = arb(float(max(tc[n], 0.0)))
+        tcn = arb(float(tc[n]))
         for r in range(3):
             f[r, :, n] = _arb_mr(ser.deriv(tcn, order + r))
-        f3[n] = float(ser.deriv(arb(float(b_hi[n])), order + 3).upper())
+        f3[n] = _upn(np.array(float(ser.deriv(arb(float(b_hi[n])), order + 3).upper()))).item()
     ctx.ok &= ok & np.isfinite(f3)
     f3 = np.where(np.isfinite(f3), f3, 0.0)
     half = f[2] * 0.5  # exact (a power of two)
