@@ -65,8 +65,19 @@ ANSWERED_SOLVER_STATUSES = ("optimal", "optimal_inaccurate", "infeasible", "infe
 
 
 def solver_status_text(status: str) -> str:
-    """Words for a solver status code (``"user_limit"`` → "stopped at its iteration or time
-    limit"); an unknown code is returned as given, quoted."""
+    """Words for a solver status code.
+
+    Parameters
+    ----------
+    status : str
+        A conic solver's status as cvxpy names it (``"optimal"``, ``"user_limit"``, …).
+
+    Returns
+    -------
+    str
+        E.g. "stopped at its iteration or time limit" for ``"user_limit"``; an unknown code is
+        returned as given, quoted.
+    """
     return SOLVER_STATUS_TEXT.get(status, repr(status))
 
 

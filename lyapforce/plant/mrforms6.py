@@ -57,7 +57,21 @@ __all__ = ["forms6_batch", "series_of", "ball_form", "ASINC", "JLINV_C"]
 
 # --------------------------------------------------------------------------- forms from balls
 def ball_form(mid: np.ndarray, rad: np.ndarray, ctx: Ctx) -> BForm:
-    """A constant form per box: ``mid ± rad`` (arrays (r, c, N), or (r, c) the same for every box)."""
+    """A constant form per box: ``mid ± rad``.
+
+    Parameters
+    ----------
+    mid, rad : ndarray (r, c, N) or (r, c)
+        Midpoints and radii (floats, exact), per box or the same for every box.
+    ctx : Ctx
+        The batch.
+
+    Returns
+    -------
+    BForm
+        The constant forms (a value beyond :data:`lyapforce.plant.mrforms.BIG` marks its box not
+        enclosed).
+    """
     mid = np.asarray(mid, dtype=float)
     rad = np.asarray(rad, dtype=float)
     if mid.ndim == 2:
