@@ -242,6 +242,7 @@ def test_check_computes_bounds_from_the_problems_robot(tmp_path):
 def test_check_without_gains_or_bounds_says_what_to_give():
     res = runner.invoke(app, ["check", POINT])
     assert res.exit_code == 2 and "--kp, --kd, --kf, --ki" in res.output
+    assert f"`lyapforce tune {POINT}` to design them" in res.output  # where the gains come from
     res = runner.invoke(app, ["check", *GAINS])
     assert res.exit_code == 2 and "--lambda-max" in res.output and "Traceback" not in res.output
 

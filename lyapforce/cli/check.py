@@ -338,7 +338,8 @@ def check_command(
         bounds, kind, stiffness, table = flags.plant_bounds(), BoundsKind.GIVEN, flags.stiffness(), None
     else:
         prob = _load_checked_problem(problem, flags)
-        flags.gains_over(prob.gains, "the gains to check")  # no gains: refused before the bounds' work
+        # no gains: refused before the bounds' work, pointing to the command that designs them
+        flags.gains_over(prob.gains, f"the gains to check, or `lyapforce tune {problem}` to design them")
         pb = problem_bounds(prob, show_progress=False if (quiet or as_json) else None)
         bounds, kind, table = pb.plant, pb.kind, prob.gains
         stiffness = (prob.environment.stiffness_min, prob.environment.stiffness_max)
