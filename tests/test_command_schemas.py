@@ -8,6 +8,7 @@ that a schema refuses a document with a required key removed.
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 
@@ -88,6 +89,7 @@ CASES = {
     "envelope-comparison": (["envelope", "{CLAMPED}", *GAINS, "--no-confirm", "--quiet"], 0),
     "simulate": (["simulate", POINT, *GAINS, "--duration", "0.2", "--quiet"], 0),
     "campaign": (["campaign", POINT, *GAINS, "--runs", "2", "--workers", "0", "--duration", "0.2", "--quiet"], 0),
+    "export": (["export", POINT, "--format", "python", "--sample-period", "0.001", "--out", "{OUT}", "--quiet"], 0),
 }
 
 
@@ -97,7 +99,8 @@ def printed(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
     clamped = tmp_path_factory.mktemp("schemas") / "clamped.toml"
     clamped.write_text(Path(POINT).read_text(encoding="utf-8")
                        + '\n[controller]\nintegral = "clamped"\nintegral_limit = 3.0\n', encoding="utf-8")
-    return {case: _printed([a.replace("{CLAMPED}", str(clamped)) for a in args], code)
+    out = tmp_path_factory.mktemp("schemas") / "exported"
+    return {case: _printed([a.replace("{CLAMPED}", str(clamped)).replace("{OUT}", str(out)) for a in args], code)
             for case, (args, code) in CASES.items()}
 
 
@@ -123,6 +126,12 @@ def test_the_cases_print_what_they_are_for(printed: dict[str, dict]) -> None:
     assert printed["simulate"]["metrics"] and len(printed["campaign"]["runs"]) == 2
     assert printed["envelope"]["comparison"] is None
     assert printed["envelope-comparison"]["comparison"]["integral"] == "always"
+    # export --json names each file it wrote with the hash of what is on disk
+    (f,) = printed["export"]["files"]
+    data = Path(f["path"]).read_bytes()
+    assert Path(f["path"]).name == "lyapforce_controller.py" and f["bytes"] == len(data)
+    assert f["sha256"] == hashlib.sha256(data).hexdigest()
+    assert printed["export"]["certified"] is True and printed["export"]["sample_period"] == 0.001
 
 
 @pytest.mark.parametrize("case", sorted(CASES))

@@ -15,9 +15,11 @@ from typing import Annotated
 import typer
 
 from lyapforce.cli._common import (
+    JsonFlag,
     Overrides,
     ProblemArg,
     QuietFlag,
+    emit_json,
     fail,
     guarded,
     override_flags,
@@ -85,6 +87,7 @@ def export_command(
         help="The controller's period T, s (> 0): the gains are designed and checked at it, as if the "
              "problem's simulation.sample_period were T (default: the problem's).", show_default=False)] = None,
     quiet: QuietFlag = False,
+    as_json: JsonFlag = False,
 ) -> None:
     """Export the certified controller (C header, Python module) or its parameters (JSON, YAML, vendor files).
 
@@ -130,6 +133,7 @@ def export_command(
                         "T > 0 s (--sample-period, or simulation.sample_period in the problem file, e.g. 0.001 "
                         "for 1 kHz).")
     given = flags.gains()
+    quiet = quiet or as_json  # stdout holds the document only
     with stage("export: bounds and design of the gains", quiet):
         run = design(prob, given or None, show_progress=False if quiet else None)
     ctrl = controller_export(run, forced=force, digital=exp.digital, delay_in_interface=delay_in_interface)
@@ -157,6 +161,11 @@ def export_command(
     paths = exp.write(ctrl, out)
     if not ctrl.certified:
         typer.echo("warning: exported NOT certified gains (--force); every file says so.", err=True)
+    if as_json:
+        from lyapforce.export.controller import export_summary
+
+        emit_json(export_summary(ctrl, exp.name, paths))
+        return
     for p in paths:
         typer.echo(str(p))
 

@@ -277,6 +277,12 @@ def _campaign() -> dict[str, Any]:
                       _merged(_design(), dataclass_schema(Campaign6Result))]}
 
 
+def _export() -> dict[str, Any]:
+    from lyapforce.export.controller import ExportSummary
+
+    return dataclass_schema(ExportSummary)
+
+
 #: Each command with ``--json``: (its schema's body, what the document is).
 COMMANDS: dict[str, tuple[Callable[[], dict[str, Any]], str]] = {
     "validate": (_validate, "the problem as read, every default filled in (the problem file's own schema is "
@@ -294,6 +300,7 @@ COMMANDS: dict[str, tuple[Callable[[], dict[str, Any]], str]] = {
     "simulate": (_simulate, "one closed-loop run: the gains' provenance and the run's settings and metrics "
                             "(a 6-DOF problem: the 6-joint run's summary)"),
     "campaign": (_campaign, "many runs over sampled uncertainty: the gains' provenance, every run and the summary"),
+    "export": (_export, "the files written (path, SHA-256, size) and the exported gains' certificate and scope"),
 }
 
 

@@ -56,6 +56,9 @@ __all__ = [
     "problem_hash",
     "header_lines",
     "ascii_text",
+    "ExportedFile",
+    "ExportSummary",
+    "export_summary",
 ]
 
 #: The sign convention of f, said in the first lines of every exported file.
@@ -235,6 +238,105 @@ class ControllerExport:
             return ""
         return ("NOT CERTIFIED: exported with --force; these gains fail the certificate "
                 f"({self.verdict}). Nothing below is covered by it.")
+
+
+@dataclass(frozen=True)
+class ExportedFile:
+    """One file ``lyapforce export`` wrote.
+
+    Attributes
+    ----------
+    path : str
+        Where it was written.
+    sha256 : str
+        SHA-256 of its bytes (hex), to pin the file a controller build used.
+    bytes : int
+        Its size.
+    """
+
+    path: str
+    sha256: str
+    bytes: int
+
+
+@dataclass(frozen=True)
+class ExportSummary:
+    """What ``lyapforce export --json`` prints: the files written and what their gains are.
+
+    Attributes
+    ----------
+    format : str
+        The ``--format`` written.
+    files : tuple of ExportedFile
+    dof : int
+        Operational dimension m (3 or 6).
+    gains : dict
+        k_P (N/m), k_D (N·s/m), k_F, k_I (1/s) as exported.
+    gain_source : str
+        ``tuned`` (the problem's design) or the flags that replaced gains.
+    sample_period : float
+        T, s (0: continuous-time parameters only).
+    certified : bool
+        The gains are certified for the problem (theorem re-check and, at T > 0, the
+        sampled-data loop).
+    theorem_certified : bool
+        Conditions (41)-(43) alone.
+    forced : bool
+        Exported with ``--force`` although not certified (every file says so).
+    verdict : str
+    rho : float or None
+        ρ of the certificate, 1/s.
+    scope : tuple of str
+        What the certificate covers and does not cover, as the files state it.
+    problem_name, problem_sha256, version : str
+    """
+
+    format: str
+    files: tuple[ExportedFile, ...]
+    dof: int
+    gains: dict[str, float]
+    gain_source: str
+    sample_period: float
+    certified: bool
+    theorem_certified: bool
+    forced: bool
+    verdict: str
+    rho: float | None
+    scope: tuple[str, ...]
+    problem_name: str
+    problem_sha256: str
+    version: str
+
+
+def export_summary(ctrl: ControllerExport, fmt: str, paths: list) -> ExportSummary:
+    """The :class:`ExportSummary` of the files ``paths`` written for ``ctrl`` in format ``fmt``.
+
+    Parameters
+    ----------
+    ctrl : ControllerExport
+        What the files hold.
+    fmt : str
+        The format's name (``--format``).
+    paths : list of Path
+        The files written (each is read back to hash it).
+
+    Returns
+    -------
+    ExportSummary
+    """
+    from pathlib import Path
+
+    files = []
+    for p in paths:
+        data = Path(p).read_bytes()
+        files.append(ExportedFile(path=str(p), sha256=hashlib.sha256(data).hexdigest(), bytes=len(data)))
+    return ExportSummary(
+        format=fmt, files=tuple(files), dof=int(ctrl.m), gains=dict(ctrl.gains), gain_source=str(ctrl.gain_source),
+        sample_period=float(ctrl.sample_period), certified=bool(ctrl.certified),
+        theorem_certified=bool(ctrl.theorem_certified), forced=bool(ctrl.forced), verdict=ctrl.verdict,
+        rho=None if ctrl.rho is None else float(ctrl.rho), scope=tuple(ctrl.scope), problem_name=ctrl.problem_name,
+        problem_sha256=ctrl.problem_sha256, version=ctrl.version,
+    )
 
 
 # --------------------------------------------------------------------------- the problem
