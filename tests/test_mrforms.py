@@ -800,3 +800,30 @@ def test_forms_in_six_variables_are_second_order():
         Z = mf.BForm(base[..., None].copy(), np.zeros((6, 6, 1)), ctx).inv()
         out.append(float(Z.rr.max()))
     assert out[0] / out[1] >= 6.0, out
+
+
+@pytest.mark.parametrize("matmul", [True, False], ids=["matmul", "times"])
+def test_six_variable_product_coefficients_are_the_exact_sums_within_their_rounding_bound(matmul):
+    """The 6-variable product coefficients (formed by parts, not by gathering the pairs) are the
+    exact sums Σ_{(i,j)→q} X_i Y_j of the layout's pairs, each within G Σ |X_i||Y_j| (the bound
+    the remainder folds in), entry by entry, in exact rational arithmetic."""
+    rng = np.random.default_rng(11)
+    t = mf._tables(6)
+    N = 2
+    X = rng.standard_normal((2, 3, t.ncoef, N)) if matmul else rng.standard_normal((1, 1, t.ncoef, N))
+    Y = rng.standard_normal((3, 2, t.ncoef, N))
+    got = mf._coefficients_by_parts(X, Y, matmul, t)
+    inner = X.shape[1] if matmul else 1
+    for a in range(got.shape[0]):
+        for b in range(got.shape[1]):
+            for n in range(N):
+                exact = [F(0)] * t.ncoef
+                mag = [F(0)] * t.ncoef
+                for i, j, q in zip(t.PI.tolist(), t.PJ.tolist(), t.PQ.tolist(), strict=True):
+                    for k in range(inner):
+                        xa = X[a, k, i, n] if matmul else X[0, 0, i, n]
+                        yb = Y[k, b, j, n] if matmul else Y[a, b, j, n]
+                        exact[q] += F(xa) * F(yb)
+                        mag[q] += abs(F(xa) * F(yb))
+                for q in range(t.ncoef):
+                    assert abs(F(got[a, b, q, n]) - exact[q]) <= F(mf.G) * mag[q], (a, b, q, n)

@@ -402,3 +402,34 @@ def test_batched_contraction_keeps_every_configuration_that_maps_into_the_pose_b
                 assert np.all(q >= nw[0] - 1e-12) and np.all(q <= nw[1] + 1e-12)
     assert inside_points > 100
     assert tighter >= len([1 for nw, od in zip(new, old, strict=True) if nw is not None and od is not None]) // 2
+
+
+def test_pencil_test_sharpens_the_6dof_eigenvalue_bounds_and_keeps_every_sampled_value(arm):
+    """The batched pencil test on 6×6 forms (``B_Q − μ J_xᵀJ_x ≻ 0`` iff ``λ_min(B) > μ``): from the
+    trivial bounds (0, 10⁶ kg) it raises λ_min and lowers λ_max on every box of the batch, and the
+    eigenvalues of B at 50 random configurations of each box stay within the sharpened bounds
+    (the float model's eigenvalues, 1e-9 relative slack for their rounding)."""
+    from lyapforce.plant.proof import _GroupPencil
+    from lyapforce.plant.proof6 import _Arm6Plant
+    from lyapforce.spec import PoseBox, Workspace
+
+    ws = Workspace(lower=(0.39, -0.01, 0.14), upper=(0.41, 0.01, 0.16), e_max=0.01, branch=BRANCH)
+    box = PoseBox(ws, (-0.02,) * 3, (0.02,) * 3, arm.coordinates)
+    plant = _Arm6Plant(arm, BRANCH, box)
+    q_c = arm.ik(0.5 * (plant.w_lo + plant.w_hi), branch=BRANCH)
+    rng = np.random.default_rng(5)
+    boxes = [(q_c + d - 0.003, q_c + d + 0.003) for d in rng.uniform(-0.004, 0.004, (6, 6))]
+    encs = plant.enclose_many(boxes)
+    assert all(isinstance(e.pencil, _GroupPencil) for e in encs), encs
+    be = encs[0].pencil.be
+    ns = [e.pencil.n for e in encs]
+    lo0, hi0 = np.zeros(len(ns)), np.full(len(ns), 1e6)
+    lo, hi = lo0, hi0
+    for _ in range(6):  # each call: the target, then three bisection steps a side
+        lo, hi = be.sharpen_pencil(ns, lo, hi, (np.inf, 0.0))
+    assert np.all(lo > 1.6) and np.all(hi < 40.0)  # sampled here: λ_min ≈ 1.71 kg, λ_max ≈ 36.4 kg
+    for (a, b), l_lo, l_hi in zip(boxes, lo, hi, strict=True):
+        for _ in range(50):
+            q = a + (b - a) * rng.random(6)
+            w = np.linalg.eigvalsh(arm._point_data(q)[2])
+            assert w[0] >= l_lo * (1 - 1e-9) and w[-1] <= l_hi * (1 + 1e-9)

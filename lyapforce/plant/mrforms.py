@@ -88,7 +88,7 @@ from flint import arb, arb_mat
 
 __all__ = [
     "BForm", "BatchEnclosures", "forms_batch", "up_bound", "eig_bounds_mv_many", "phi_covering", "mr_of",
-    "pencil_positive_many", "weyl_bounds_many", "sigma_min_lb_many", "phi_covering_many", "phi_covering_nd",
+    "pencil_positive_many", "sharpen_pencil_many", "weyl_bounds_many", "sigma_min_lb_many", "phi_covering_many", "phi_covering_nd",
     "U", "G", "K_OPS", "N_DOT", "BIG",
 ]
 
@@ -145,6 +145,9 @@ class _Tables:
     PJ: np.ndarray
     PQ: np.ndarray
     PSTART: np.ndarray
+    pair_k: np.ndarray  # the pairs (k, l) as index arrays, and the positions of those with k < l
+    pair_l: np.ndarray
+    pair_off: np.ndarray
 
 
 @cache
@@ -173,7 +176,9 @@ def _tables(n: int) -> _Tables:
     assert np.all(np.diff(starts) > 0)
     return _Tables(n=n, ncoef=ncoef, pairs=pairs, diag=[index[(k, k)] for k in range(n)],
                    off=[index[kl] for kl in pairs if kl[0] != kl[1]],
-                   PI=np.array([t[1] for t in out]), PJ=np.array([t[2] for t in out]), PQ=qs, PSTART=starts)
+                   PI=np.array([t[1] for t in out]), PJ=np.array([t[2] for t in out]), PQ=qs, PSTART=starts,
+                   pair_k=np.array([k for k, _ in pairs]), pair_l=np.array([l for _, l in pairs]),
+                   pair_off=np.array([j for j, (k, l) in enumerate(pairs) if k != l]))
 
 
 assert _tables(3).pairs == PAIRS and _tables(3).diag == [4, 7, 9] and len(_tables(3).PI) == 28
@@ -238,6 +243,26 @@ def _mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:
 
 def _mm_gen(A: np.ndarray, B: np.ndarray, matmul: bool) -> np.ndarray:
     return _mm(A, B) if matmul else A * B
+
+
+def _coefficients_by_parts(X: np.ndarray, Y: np.ndarray, matmul: bool, t: _Tables) -> np.ndarray:
+    """The coefficients of the product of forms with coefficients ``X``, ``Y`` (degree ≤ 2 kept).
+
+    The same sums as the pairs of :func:`_tables` (``c = X_c Y_c``, ``l_k = X_c Y_k + X_k Y_c``,
+    ``p_kl = X_c Y_kl + X_kl Y_c + X_k Y_l + X_l Y_k``, one linear product when ``k = l``),
+    formed as whole-array products of the constant, linear and quadratic parts: about three
+    times faster than gathering the pairs for six variables. Each coefficient is still a sum
+    of at most ``4 r`` products (``r`` the inner dimension), in another order, so the rounding
+    bound of :meth:`BForm._product` holds as it stands.
+    """
+    q0 = 1 + t.n
+    pk, pl, off = t.pair_k, t.pair_l, t.pair_off
+    out = _mm_gen(X[:, :, 0:1], Y, matmul)
+    out[:, :, 1:] += _mm_gen(X[:, :, 1:], Y[:, :, 0:1], matmul)
+    XL, YL = X[:, :, 1:q0], Y[:, :, 1:q0]
+    out[:, :, q0:] += _mm_gen(XL[:, :, pk], YL[:, :, pl], matmul)
+    out[:, :, q0 + off] += _mm_gen(XL[:, :, pl[off]], YL[:, :, pk[off]], matmul)
+    return out
 
 
 class BForm:
@@ -412,9 +437,13 @@ class BForm:
     def _product(self, o: BForm, matmul: bool) -> BForm:
         X, Y = self.m, o.m
         t = self.ctx.t
-        A, B = X[:, :, t.PI], Y[:, :, t.PJ]
-        P = _mm_gen(A, B, matmul)
-        m = np.add.reduceat(P, t.PSTART, axis=2)
+        if t.n <= 3:
+            # the pairs' products summed per coefficient (the order of the shipped 3-joint proofs)
+            A, B = X[:, :, t.PI], Y[:, :, t.PJ]
+            P = _mm_gen(A, B, matmul)
+            m = np.add.reduceat(P, t.PSTART, axis=2)
+        else:
+            m = _coefficients_by_parts(X, Y, matmul, t)
         # Rounding: coefficient q is a sum of at most 4r products (4 pairs of r-term dot
         # products, r the inner dimension: 12 for 3×3, 24 for 6×6), so err_q ≤ G Σ_{(i,j) → q}
         # |X_i||Y_j| mb-weighted; summed over q with the monomial bounds, Σ_q err_q mb_q ≤
@@ -907,11 +936,7 @@ class BatchEnclosures:
     def sharpen_pencil(
         self, ns: Sequence[int], lam_lo: np.ndarray, lam_hi: np.ndarray, targets: tuple[float, float],
     ) -> tuple[np.ndarray, np.ndarray]:
-        """:func:`lyapforce.plant.intervals._pencil_bounds` for the boxes ``ns`` of the batch at once.
-
-        The same steps — the target first if it lies between the bound and the centre's
-        eigenvalue, then bisection, three tests a side — each round's tests of every box
-        proved together by :func:`pencil_positive_many`.
+        """:func:`sharpen_pencil_many` for the boxes ``ns`` of the batch (``B_Q`` and ``J`` of the batch).
 
         Parameters
         ----------
@@ -930,31 +955,7 @@ class BatchEnclosures:
         if self._jtj is None:
             J = self.out["J"]
             self._jtj = J.T() @ J
-        idx = np.asarray(ns, dtype=int)
-        Bm = self.parts["B"][1][0][:, :, idx]  # midpoints of the mean-value centre
-        S = 0.5 * (Bm + Bm.transpose(1, 0, 2))
-        S = np.where(np.isfinite(S), S, 0.0)
-        w = np.linalg.eigvalsh(np.moveaxis(S, -1, 0))
-        out = []
-        for bound, est, target, sign in ((np.asarray(lam_lo, float), w[:, 0], targets[0], 1.0),
-                                         (np.asarray(lam_hi, float), w[:, -1], targets[1], -1.0)):
-            active = (sign * (est - bound) > 0) & ~(sign * (bound - target) >= 0)
-            good, bad = bound.copy(), est.copy()
-            between = (sign * (target - bound) > 0) & (sign * (est - target) > 0)
-            mu = np.where(between, target, 0.5 * (bound + est))
-            for _ in range(3):
-                sel = np.flatnonzero(active)
-                if len(sel) == 0:
-                    break
-                pos = pencil_positive_many(self.out["M"], self._jtj, idx[sel], mu[sel], np.full(len(sel), sign))
-                g = good[sel]
-                b = bad[sel]
-                g = np.where(pos, mu[sel], g)
-                b = np.where(pos, b, mu[sel])
-                good[sel], bad[sel] = g, b
-                mu[sel] = 0.5 * (g + b)
-            out.append(np.where(active, good, bound))
-        return out[0], out[1]
+        return sharpen_pencil_many(self.out["M"], self._jtj, self.parts["B"][1][0], ns, (lam_lo, lam_hi), targets)
 
     def qmat_parts(self, name: str, n: int) -> tuple:
         """Form ``name`` (``"J"``, ``"M"``, ...) of box ``n`` as arb parts ``(centre, variables
@@ -1370,6 +1371,62 @@ def _cell_bounds(cells: np.ndarray, D: tuple, centres: tuple, slopes: tuple, ste
 
 
 # --------------------------------------------------------------------------- the pencil test, batched
+def sharpen_pencil_many(
+    Mf: BForm, JtJ: BForm, B_centre: np.ndarray, ns: Sequence[int], bounds: tuple[np.ndarray, np.ndarray],
+    targets: tuple[float, float],
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`lyapforce.plant.intervals._pencil_bounds` for the boxes ``ns`` of a batch at once.
+
+    The same steps — the target first if it lies between the bound and the centre's
+    eigenvalue, then bisection, three tests a side — each round's tests of every box
+    proved together by :func:`pencil_positive_many`. ``B = J⁻ᵀ B_Q J⁻¹`` for the ``J`` whose
+    ``JᵀJ`` is given: the 3-coordinate model's Jacobian, or ``J_x`` of the 6-coordinate one.
+
+    Parameters
+    ----------
+    Mf, JtJ : BForm
+        ``B_Q`` and ``JᵀJ`` over the batch's boxes.
+    B_centre : ndarray (n, n, N)
+        Midpoints of B at the boxes' centres (a guide: where to test).
+    ns : sequence of int
+        Boxes of the batch.
+    bounds : (ndarray, ndarray)
+        Their proven ``(λ_min, λ_max)`` bounds so far, kg.
+    targets : (float, float)
+        The values of λ_m and λ_M the search needs, kg.
+
+    Returns
+    -------
+    tuple of ndarray
+        The sharpened ``(lam_lo, lam_hi)``, each at least as tight as ``bounds``.
+    """
+    idx = np.asarray(ns, dtype=int)
+    Bm = B_centre[:, :, idx]
+    S = 0.5 * (Bm + Bm.transpose(1, 0, 2))
+    S = np.where(np.isfinite(S), S, 0.0)
+    w = np.linalg.eigvalsh(np.moveaxis(S, -1, 0))
+    out = []
+    for bound, est, target, sign in ((np.asarray(bounds[0], float), w[:, 0], targets[0], 1.0),
+                                     (np.asarray(bounds[1], float), w[:, -1], targets[1], -1.0)):
+        active = (sign * (est - bound) > 0) & ~(sign * (bound - target) >= 0)
+        good, bad = bound.copy(), est.copy()
+        between = (sign * (target - bound) > 0) & (sign * (est - target) > 0)
+        mu = np.where(between, target, 0.5 * (bound + est))
+        for _ in range(3):
+            sel = np.flatnonzero(active)
+            if len(sel) == 0:
+                break
+            pos = pencil_positive_many(Mf, JtJ, idx[sel], mu[sel], np.full(len(sel), sign))
+            g = good[sel]
+            b = bad[sel]
+            g = np.where(pos, mu[sel], g)
+            b = np.where(pos, b, mu[sel])
+            good[sel], bad[sel] = g, b
+            mu[sel] = 0.5 * (g + b)
+        out.append(np.where(active, good, bound))
+    return out[0], out[1]
+
+
 def pencil_positive_many(Mf: BForm, JtJ: BForm, idx: np.ndarray, mu: np.ndarray, sign: np.ndarray) -> np.ndarray:
     """Whether ``sign (B_Q − μ JᵀJ) ≻ 0`` is proved over box ``idx[p]``, for each p (bool (P,)).
 
@@ -1405,14 +1462,13 @@ def pencil_positive_many(Mf: BForm, JtJ: BForm, idx: np.ndarray, mu: np.ndarray,
     ok = ctx.ok[idx] & sub.ok
     box = A.enclosure_parts()
     cen = A.enclosure_parts(mv=True)
-    slopes = [(A.m[:, :, 1 + k], np.zeros_like(A.m[:, :, 0])) for k in range(3)]
+    nv = sub.n
     # the steps dq_k ∈ [−h_k, h_k] differ by box: scale the slopes instead (exact: G_k h_k ⊆ ball)
     sl = []
-    for k in range(3):
-        g = slopes[k][0]
-        gm = g * sub.h[k]
+    for k in range(nv):
+        gm = A.m[:, :, 1 + k] * sub.h[k]
         sl.append((gm, _up(U * np.abs(gm))))
-    lo, _hi = eig_bounds_mv_many(box, cen, sl, [(0.0, 1.0)] * 3)
+    lo, _hi = eig_bounds_mv_many(box, cen, sl, [(0.0, 1.0)] * nv)
     return ok & (lo > 0.0)
 
 

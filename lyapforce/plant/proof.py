@@ -808,13 +808,21 @@ class _ChainPlant:
         return (hi - lo) * (np.linalg.norm(Jm, axis=0) + 1e-3)
 
 
-class _LazyPencil:
-    """The pencil test's forms ``(J, B_Q)`` of one box of a batch, converted to arb when unpacked."""
+class _GroupPencil:
+    """Box ``n`` of a batch ``be`` whose pencil test runs for many boxes at once
+    (``be.sharpen_pencil(ns, lam_lo, lam_hi, targets)``, :func:`_pencil_many`)."""
 
     __slots__ = ("be", "n")
 
-    def __init__(self, be: mrforms.BatchEnclosures, n: int) -> None:
+    def __init__(self, be: Any, n: int) -> None:
         self.be, self.n = be, n
+
+
+class _LazyPencil(_GroupPencil):
+    """The pencil test's forms ``(J, B_Q)`` of one box of a 3-joint batch
+    (:class:`lyapforce.plant.mrforms.BatchEnclosures`), converted to arb when unpacked."""
+
+    __slots__ = ()
 
     def __iter__(self):  # noqa: ANN204
         return iter((qmat_of_batch(self.be, "J", self.n), qmat_of_batch(self.be, "M", self.n)))
@@ -1360,7 +1368,7 @@ def _pencil_many(s: _Search, boxes: Sequence[_Box]) -> None:
         enc = b.enc
         if not (b.sigma > 0.0 and enc.pencil is not None and enc.B_mv is not None):
             continue
-        if isinstance(enc.pencil, _LazyPencil):
+        if isinstance(enc.pencil, _GroupPencil):
             groups.setdefault(id(enc.pencil.be), []).append(b)
         else:
             b.lam_min, b.lam_max = _pencil_bounds(enc.pencil, b.lam_min, b.lam_max, enc.B_mv[0], targets)

@@ -100,6 +100,7 @@ from lyapforce.plant.proof import (
     _check_tol,
     _Enclosure,
     _gauss_seidel_pass,
+    _GroupPencil,
     _Search,
     _seed_attained,
     _worst_case,
@@ -487,6 +488,29 @@ def enclose_pose(arm: Arm6, lo: np.ndarray, hi: np.ndarray) -> PoseEnclosure | N
 
 
 # --------------------------------------------------------------------------- the search
+class _Pencil6Batch:
+    """The pencil test of a batch of joint boxes: ``λ_min(B) > μ`` iff ``B_Q − μ J_xᵀJ_x ≻ 0``.
+
+    ``B = J_x⁻ᵀ B_Q J_x⁻¹`` in the coordinates x (eq. (3) with ``J_x = ∂x/∂q``), so by
+    Sylvester's law of inertia the test needs no inverse, on boxes where ``J_x`` is proved
+    regular (σ_min > 0, which :func:`lyapforce.plant.proof._pencil_many` requires): the
+    forms of ``B_Q`` and ``J_x`` (their product ``J_xᵀJ_x`` formed once, when first needed)
+    are those of :func:`lyapforce.plant.mrforms6.forms6_batch`.
+    """
+
+    __slots__ = ("M", "Jx", "B_centre", "_jtj")
+
+    def __init__(self, M: mrforms.BForm, Jx: mrforms.BForm, B_centre: np.ndarray) -> None:
+        self.M, self.Jx, self.B_centre, self._jtj = M, Jx, B_centre, None
+
+    def sharpen_pencil(self, ns: Sequence[int], lam_lo: np.ndarray, lam_hi: np.ndarray,
+                       targets: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`lyapforce.plant.mrforms.sharpen_pencil_many` for the boxes ``ns`` of the batch."""
+        if self._jtj is None:
+            self._jtj = self.Jx.T() @ self.Jx
+        return mrforms.sharpen_pencil_many(self.M, self._jtj, self.B_centre, ns, (lam_lo, lam_hi), targets)
+
+
 def _fmt(v: np.ndarray | Sequence[float]) -> str:
     return "(" + ", ".join(f"{float(c):.4g}" for c in v) + ")"
 
@@ -814,6 +838,7 @@ class _Arm6Plant:
         for arr in [a for v in parts.values() for pr in v for a in pr] + [a for pr in Dparts for a in pr]:
             good &= np.all(np.isfinite(arr).reshape(-1, len(boxes)), axis=0)
         res: list[_Enclosure | str | None] = []
+        pencil = _Pencil6Batch(out["M"], out["Jx"], parts["B"][1][0])
         for n in range(len(boxes)):
             if miss[n]:
                 res.append("outside")
@@ -837,6 +862,7 @@ class _Arm6Plant:
             res.append(_Enclosure(
                 B=mat(parts["B"][0]), D=tuple(mat(d) for d in Dparts), J=mat(parts["Jx"][0]),
                 q_centre=qc[:, n].copy(), B_mv=mv("B"), J_mv=mv("Jx"), maps_inside=bool(inside[n]),
+                pencil=_GroupPencil(pencil, n),
             ))
         return res
 
