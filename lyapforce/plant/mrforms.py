@@ -245,6 +245,16 @@ def _mm_gen(A: np.ndarray, B: np.ndarray, matmul: bool) -> np.ndarray:
     return _mm(A, B) if matmul else A * B
 
 
+def _mm_gen_einsum(A: np.ndarray, B: np.ndarray, matmul: bool) -> np.ndarray:
+    """:func:`_mm_gen` by one ``einsum`` (``optimize`` off: no BLAS), faster on the 6×6 forms.
+
+    Each entry is still an inner product over the inner dimension, summed in some order: the
+    rounding bounds of the callers hold for any order (the 3-joint forms keep :func:`_mm`'s
+    term-by-term sums, so that their proofs stay bit for bit as shipped).
+    """
+    return np.einsum("ik...,kj...->ij...", A, B) if matmul else A * B
+
+
 def _coefficients_by_parts(X: np.ndarray, Y: np.ndarray, matmul: bool, t: _Tables) -> np.ndarray:
     """The coefficients of the product of forms with coefficients ``X``, ``Y`` (degree ≤ 2 kept).
 
@@ -257,11 +267,12 @@ def _coefficients_by_parts(X: np.ndarray, Y: np.ndarray, matmul: bool, t: _Table
     """
     q0 = 1 + t.n
     pk, pl, off = t.pair_k, t.pair_l, t.pair_off
-    out = _mm_gen(X[:, :, 0:1], Y, matmul)
-    out[:, :, 1:] += _mm_gen(X[:, :, 1:], Y[:, :, 0:1], matmul)
+    mmg = _mm_gen_einsum
+    out = mmg(X[:, :, 0:1], Y, matmul)
+    out[:, :, 1:] += mmg(X[:, :, 1:], Y[:, :, 0:1], matmul)
     XL, YL = X[:, :, 1:q0], Y[:, :, 1:q0]
-    out[:, :, q0:] += _mm_gen(XL[:, :, pk], YL[:, :, pl], matmul)
-    out[:, :, q0 + off] += _mm_gen(XL[:, :, pl[off]], YL[:, :, pk[off]], matmul)
+    out[:, :, q0:] += mmg(XL[:, :, pk], YL[:, :, pl], matmul)
+    out[:, :, q0 + off] += mmg(XL[:, :, pl[off]], YL[:, :, pk[off]], matmul)
     return out
 
 
@@ -450,12 +461,13 @@ class BForm:
         # G (Σ_i |X_i| mb_i)(Σ_j |Y_j| mb_j), as mb_q ≤ mb_i mb_j for the monomial q = i·j of every
         # pair, up to the upward rounding of mb_q (a factor 1 + 205u, far inside G = 130u against
         # the γ_24 ≤ 25u needed for r ≤ 6).
+        mmg = _mm_gen if t.n <= 3 else _mm_gen_einsum
         wX, wY = self._weighted_abs(), o._weighted_abs()
-        folded = G * _mm_gen(wX, wY, matmul)
+        folded = G * mmg(wX, wY, matmul)
         cX, lX, qX = self._abs_parts()
         cY, lY, qY = o._abs_parts()
-        high = _mm_gen(lX, qY, matmul) + _mm_gen(qX, lY + qY, matmul)
-        rem = _mm_gen(cX + lX + qX, o.rr, matmul) + _mm_gen(self.rr, cY + lY + qY + o.rr, matmul)
+        high = mmg(lX, qY, matmul) + mmg(qX, lY + qY, matmul)
+        rem = mmg(cX + lX + qX, o.rr, matmul) + mmg(self.rr, cY + lY + qY + o.rr, matmul)
         return self._with_error(m, high + rem, folded=folded)
 
     # -- scalar functions
