@@ -689,9 +689,9 @@ def _region_stage(problem: Problem, pb: PlantBounds, gains: Gains, settings: Job
 
 #: Why the job does not map the SDP-certified gain region (measured on the point-mass example).
 POLYTOPIC_REGION_SKIPPED = (
-    "not computed by the job: lyapforce.analysis.polytopic.polytopic_region solves one SDP per stable grid "
-    "point (0.1–0.2 s each: 5–7 s for a 9 × 9 grid of the point-mass example, 1.7 s for 5 × 5), "
-    "far beyond the job's time budget. Notebook 04 maps it."
+    "not computed by the job: mapping it takes one SDP per stable grid point (0.1–0.2 s each: 5–7 s "
+    "for a 9 × 9 grid of the point-mass example, 1.7 s for 5 × 5), far beyond the job's time budget. "
+    "Notebook 04 maps it (with the library's polytopic region function)."
 )
 
 
