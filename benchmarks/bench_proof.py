@@ -25,11 +25,12 @@ Rows:
   region of ``examples/ur5_6dof.toml``), R₀ = (π, 0, 0), L = 0.1 m, e_max = 0.025 m, on the
   branch ``left_up_noflip`` and ``worst``; tolerance 10 %, budget 300 s (the issue's target:
   within 10 % in ≤ 300 s). The note gives the gaps of the bounds proved, or why there are none.
-  Measured 2026-12-25 (session 14, second-order forms in six variables and the covering of
-  S⁵, the Gauss-Seidel contraction on the x forms; quiet machine): on ``left_up_noflip`` the
-  budget ran out after about 26 000 boxes with λ_M within 18 %, Φ 2.05 times the sampled value,
-  σ_min(J_x) within 61 %, λ_m not yet bounded away from 0 — the first bounds proved on this box
-  (session 13: none, the root box's face proofs alone took the budget). Not met. (The row
+  Measured 2026-12-25 on a quiet machine, back to back: before the pencil test on 6×6 forms
+  and the 6-variable products by parts, 7679 boxes, λ_M within 58 %, Φ 5.6 times the sampled
+  value, σ_min(J_x) within 89 %, λ_m not bounded away from 0; with them, 12 799 boxes, λ_m
+  within 4.4 %, λ_M 31 %, Φ 2.76 times, σ 75 % (a self-comparison). (An earlier session
+  recorded about 26 000 boxes for the former code on another machine; this machine gives
+  7679 for it.) Not met. (The row
   passes a box budget of 10⁷ so that the time limit decides: the default 20 000 boxes ended an
   earlier run at 275 s.)
 * "proof 6-DOF estimate" (:func:`_row6_scaling`): not a proof run. The ∂B/∂x enclosures of
