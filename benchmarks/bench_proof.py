@@ -27,8 +27,9 @@ Rows:
   within 10 % in ≤ 300 s). The note gives the gaps of the bounds proved, or why there are none.
   Measured 2026-12-25 on a quiet machine, back to back: before the pencil test on 6×6 forms
   and the 6-variable products by parts, 7679 boxes, λ_M within 58 %, Φ 5.6 times the sampled
-  value, σ_min(J_x) within 89 %, λ_m not bounded away from 0; with them, 12 799 boxes, λ_m
-  within 4.4 %, λ_M 31 %, Φ 2.76 times, σ 75 % (a self-comparison). (An earlier session
+  value, σ_min(J_x) within 89 %, λ_m not bounded away from 0; with them (and the eigenvalue,
+  σ_min and Frobenius bounds of the whole batch at once), 15 743 boxes, λ_m within 2.3 %, λ_M
+  26 %, Φ 2.35 times, σ 72 % (a self-comparison). (An earlier session
   recorded about 26 000 boxes for the former code on another machine; this machine gives
   7679 for it.) Not met. (The row
   passes a box budget of 10⁷ so that the time limit decides: the default 20 000 boxes ended an

@@ -88,7 +88,7 @@ from flint import arb, arb_mat
 
 __all__ = [
     "BForm", "BatchEnclosures", "forms_batch", "up_bound", "eig_bounds_mv_many", "phi_covering", "mr_of",
-    "pencil_positive_many", "sharpen_pencil_many", "weyl_bounds_many", "sigma_min_lb_many", "phi_covering_many", "phi_covering_nd",
+    "pencil_positive_many", "sharpen_pencil_many", "form_eig_bounds", "form_sigma_bounds", "phi_frobenius_many", "weyl_bounds_many", "sigma_min_lb_many", "phi_covering_many", "phi_covering_nd",
     "U", "G", "K_OPS", "N_DOT", "BIG",
 ]
 
@@ -865,15 +865,7 @@ class BatchEnclosures:
         tuple of ndarray
         """
         if self._lam is None:
-            F = self.out["B"]
-            (box, cen) = self.parts["B"]
-            sl = []
-            for k in range(3):
-                gm = F.m[:, :, 1 + k] * self.ctx.h[k]  # L_k dq_k = (L_k h_k) t, t ∈ [−1, 1]
-                sl.append((gm, _up(U * np.abs(gm))))
-            lo, hi = eig_bounds_mv_many(box, cen, sl, [(0.0, 1.0)] * 3)
-            dlo, dhi = weyl_bounds_many(*box)
-            self._lam = np.maximum(lo, dlo), np.minimum(hi, dhi)
+            self._lam = form_eig_bounds(self.out["B"], self.parts["B"])
         return self._lam
 
     def sigma_bounds(self) -> np.ndarray:
@@ -884,13 +876,7 @@ class BatchEnclosures:
         ndarray
         """
         if self._sigma is None:
-            F = self.out["J"]
-            box, cen = self.parts["J"]
-            sl = []
-            for k in range(3):
-                gm = F.m[:, :, 1 + k] * self.ctx.h[k]
-                sl.append((gm, _up(U * np.abs(gm))))
-            self._sigma = sigma_min_lb_many(box, cen, sl, [(0.0, 1.0)] * 3)
+            self._sigma = form_sigma_bounds(self.out["J"], self.parts["J"])
         return self._sigma
 
     def phi_frobenius(self) -> np.ndarray:
@@ -903,16 +889,7 @@ class BatchEnclosures:
         ndarray
         """
         if self._phi is None:
-            Dm = np.stack([e[0] for e, _ in self.Dparts])  # (3, 3, 3, N): i, a, b
-            Dr = np.stack([e[1] for e, _ in self.Dparts])
-            am = np.abs(Dm)
-            # ⟨D_i, D_j⟩ ⊆ Σ m_i m_j ± Σ (|m_i| r_j + r_i (|m_j| + r_j)), plus G Σ |m_i||m_j| of rounding
-            Gm = np.einsum("iabn,jabn->ijn", Dm, Dm)
-            Gr = _up(np.einsum("iabn,jabn->ijn", am, Dr) + np.einsum("iabn,jabn->ijn", Dr, am + Dr)
-                     + G * np.einsum("iabn,jabn->ijn", am, am))
-            _lo, hi = weyl_bounds_many(Gm, Gr)
-            phi = _upn(np.sqrt(np.maximum(hi, 0.0)))
-            self._phi = np.where(np.isfinite(phi), phi, np.inf)
+            self._phi = phi_frobenius_many([e for e, _ in self.Dparts])
         return self._phi
 
     def phi_cover(self, ns: Sequence[int], targets: np.ndarray, max_cells: int) -> np.ndarray:
@@ -1179,17 +1156,97 @@ def _transform(Ut: np.ndarray, V: np.ndarray, Xm: np.ndarray, Xr: np.ndarray) ->
 
 
 def _orth_defect_many(V: np.ndarray) -> np.ndarray:
-    """``η ≥ ‖VᵀV − I‖_F`` (M,) for exact float ``V`` (3, 3, M)."""
+    """``η ≥ ‖VᵀV − I‖_F`` (M,) for exact float ``V`` (n, n, M)."""
     Em = _mm(V.transpose(1, 0, 2), V)
-    Ea = _up(_upn(np.abs(Em - np.eye(3)[:, :, None])) + G * _mm(np.abs(V).transpose(1, 0, 2), np.abs(V)))
+    Ea = _up(_upn(np.abs(Em - np.eye(V.shape[0])[:, :, None])) + G * _mm(np.abs(V).transpose(1, 0, 2), np.abs(V)))
     return _upn(np.sqrt(_up(np.sum(Ea * Ea, axis=(0, 1)))))
+
+
+def phi_frobenius_many(D: Sequence[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """``φ ≤ ‖[vec D_1, …, vec D_m]‖₂`` (N,) for ball tensors ``D_i`` (mid, rad), each (m, m, N),
+    as :func:`lyapforce.plant.intervals._phi_frobenius`: the Gram matrix of the ``D_i`` in
+    ball arithmetic (inner products of m² ≤ 36 terms, inside the rounding bound ``G``), its
+    largest eigenvalue bounded by :func:`weyl_bounds_many`.
+
+    Parameters
+    ----------
+    D : sequence of (ndarray, ndarray)
+        ``D_i`` over each box (``∂B/∂x_i``), midpoints and radii.
+
+    Returns
+    -------
+    ndarray
+        ``inf`` where nothing is proved.
+    """
+    Dm = np.stack([e[0] for e in D])  # (m, m, m, N): i, a, b
+    Dr = np.stack([e[1] for e in D])
+    am = np.abs(Dm)
+    # ⟨D_i, D_j⟩ ⊆ Σ m_i m_j ± Σ (|m_i| r_j + r_i (|m_j| + r_j)), plus G Σ |m_i||m_j| of rounding
+    Gm = np.einsum("iabn,jabn->ijn", Dm, Dm)
+    Gr = _up(np.einsum("iabn,jabn->ijn", am, Dr) + np.einsum("iabn,jabn->ijn", Dr, am + Dr)
+             + G * np.einsum("iabn,jabn->ijn", am, am))
+    _lo, hi = weyl_bounds_many(Gm, Gr)
+    phi = _upn(np.sqrt(np.maximum(hi, 0.0)))
+    return np.where(np.isfinite(phi), phi, np.inf)
+
+
+def _scaled_slopes(F: BForm) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The linear parts ``L_k dq_k = (L_k h_k) t``, ``t ∈ [−1, 1]``, of a form's boxes (balls of
+    the rounded products ``L_k h_k``): the steps differ by box, so the slopes carry them."""
+    sl = []
+    for k in range(F.ctx.n):
+        gm = F.m[:, :, 1 + k] * F.ctx.h[k]
+        sl.append((gm, _up(U * np.abs(gm))))
+    return sl
+
+
+def form_eig_bounds(F: BForm, parts: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds ``(lo, hi)`` (N,) of the eigenvalues of the symmetric matrices a form holds over
+    each of its boxes: the better of :func:`eig_bounds_mv_many` on the mean-value set
+    ``C + Σ_k L_k dq_k`` met with the enclosure, and :func:`weyl_bounds_many` on the enclosure
+    (as :func:`lyapforce.plant.intervals._eig_bounds_mv` with ``direct=True``).
+
+    Parameters
+    ----------
+    F : BForm
+        An n×n form (``B`` of the batch).
+    parts : tuple
+        ``(F.enclosure_parts(), F.enclosure_parts(mv=True))``.
+
+    Returns
+    -------
+    tuple of ndarray
+    """
+    box, cen = parts
+    lo, hi = eig_bounds_mv_many(box, cen, _scaled_slopes(F), [(0.0, 1.0)] * F.ctx.n)
+    dlo, dhi = weyl_bounds_many(*box)
+    return np.maximum(lo, dlo), np.minimum(hi, dhi)
+
+
+def form_sigma_bounds(F: BForm, parts: tuple) -> np.ndarray:
+    """Lower bounds (N,) of σ_min over each box of an n×n form (:func:`sigma_min_lb_many`).
+
+    Parameters
+    ----------
+    F : BForm
+        The form (``J`` or ``J_x`` of the batch).
+    parts : tuple
+        ``(F.enclosure_parts(), F.enclosure_parts(mv=True))``.
+
+    Returns
+    -------
+    ndarray
+        ``-inf`` where nothing is proved.
+    """
+    box, cen = parts
+    return sigma_min_lb_many(box, cen, _scaled_slopes(F), [(0.0, 1.0)] * F.ctx.n)
 
 
 def sigma_min_lb_many(
     box: tuple[np.ndarray, np.ndarray], centre: tuple[np.ndarray, np.ndarray],
     slopes: Sequence[tuple[np.ndarray, np.ndarray]], steps: Sequence[tuple[float, float]],
 ) -> np.ndarray:
-    """:func:`lyapforce.plant.intervals._sigma_min_lb_mv` for M ball matrices (3, 3, M) at once.
+    """:func:`lyapforce.plant.intervals._sigma_min_lb_mv` for M ball matrices (n, n, M) at once.
 
     The better of Weyl's bound for singular values, ``σ_min(J') ≥ σ_min(J_m) − ‖J' − J_m‖_F``
     (``σ_min(J_m)² ≥`` the lower bound of :func:`weyl_bounds_many` on ``J_mᵀJ_m``), and the
@@ -1250,10 +1307,10 @@ def sigma_min_lb_many(
     lo = np.where(meet, lo, _dn(Tm - Tr))
     hi = np.where(meet, hi, _upn(Tm + Tr))
     absup = np.maximum(np.abs(lo), np.abs(hi))
-    dlo, dhi = np.diagonal(lo).T, np.diagonal(hi).T  # (3, M)
+    dlo, dhi = np.diagonal(lo).T, np.diagonal(hi).T  # (n, M)
     dabs = np.where(dlo > 0, dlo, np.where(dhi < 0, -dhi, 0.0))
     diag = np.min(dabs, axis=0)
-    offmask = (~np.eye(3, dtype=bool))[:, :, None]
+    offmask = (~np.eye(lo.shape[0], dtype=bool))[:, :, None]
     off = _upn(np.sqrt(_up(np.sum(np.where(offmask, absup * absup, 0.0), axis=(0, 1)))))
     sig_t = _dn(diag - off)
     eu, ev = _orth_defect_many(U), _orth_defect_many(V)

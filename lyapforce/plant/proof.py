@@ -464,6 +464,9 @@ class _Enclosure:
     pencil: tuple | None = None  # second-order forms (J, B_Q) for _pencil_bounds
     maps_inside: bool = False  # fk of the whole box is proved to lie in W
     D_mv: tuple | None = None  # (centres, slopes, steps): D_i ∈ centres_i + Σ slopes_i[n] steps_n
+    lam_bounds: tuple[float, float] | None = None  # proven (λ_min, λ_max) of B, when the batch gave them
+    sigma_lb: float | None = None  # proven lower bound of σ_min(J), when the batch gave it
+    phi_frob: float | None = None  # proven Frobenius bound of φ, when the batch gave it
 
 
 def _gauss_seidel_pass(A: arb_mat, b: list[arb], dq: list[arb], lo: np.ndarray, hi: np.ndarray,
@@ -1343,6 +1346,10 @@ def _bound_box_first(s: _Search, b: _Box, enc: _Enclosure | str | None) -> bool 
         lo, hi = enc.pencil.be.lambda_bounds()
         b.lam_min, b.lam_max = float(lo[enc.pencil.n]), float(hi[enc.pencil.n])
         b.sigma = float(enc.pencil.be.sigma_bounds()[enc.pencil.n])
+    elif enc.lam_bounds is not None and enc.sigma_lb is not None:
+        # the batch's bounds (lyapforce.plant.mrforms.form_eig_bounds, form_sigma_bounds)
+        b.lam_min, b.lam_max = enc.lam_bounds
+        b.sigma = enc.sigma_lb
     else:
         if enc.B_mv is not None:
             b.lam_min, b.lam_max = _eig_bounds_mv(enc.B, *enc.B_mv)
@@ -1387,6 +1394,8 @@ def _bound_box_rest(s: _Search, b: _Box) -> bool:
     enc = b.enc
     if isinstance(enc.pencil, _LazyPencil):
         b.phi = float(enc.pencil.be.phi_frobenius()[enc.pencil.n])
+    elif enc.phi_frob is not None:
+        b.phi = enc.phi_frob  # the batch's (lyapforce.plant.mrforms.phi_frobenius_many)
     else:
         b.phi = _phi_frobenius(enc.D)
     if b.phi > att.phi:

@@ -839,6 +839,10 @@ class _Arm6Plant:
             good &= np.all(np.isfinite(arr).reshape(-1, len(boxes)), axis=0)
         res: list[_Enclosure | str | None] = []
         pencil = _Pencil6Batch(out["M"], out["Jx"], parts["B"][1][0])
+        # λ(B) and σ_min(J_x) of every box at once, as the per-box ball bounds would give them
+        lam_lo, lam_hi = mrforms.form_eig_bounds(out["B"], parts["B"])
+        sig = mrforms.form_sigma_bounds(out["Jx"], parts["Jx"])
+        phi_f = mrforms.phi_frobenius_many(Dparts)
         for n in range(len(boxes)):
             if miss[n]:
                 res.append("outside")
@@ -863,6 +867,7 @@ class _Arm6Plant:
                 B=mat(parts["B"][0]), D=tuple(mat(d) for d in Dparts), J=mat(parts["Jx"][0]),
                 q_centre=qc[:, n].copy(), B_mv=mv("B"), J_mv=mv("Jx"), maps_inside=bool(inside[n]),
                 pencil=_GroupPencil(pencil, n),
+                lam_bounds=(float(lam_lo[n]), float(lam_hi[n])), sigma_lb=float(sig[n]), phi_frob=float(phi_f[n]),
             ))
         return res
 
