@@ -534,7 +534,8 @@ def judge(args: list[str], r: Any, path: Path | None = None) -> str:
 
 
 #: The commands that take ``--json`` (each has a schema of its document).
-_JSON_COMMANDS = ("validate", "derive", "bounds", "check", "tune", "repair", "envelope", "simulate", "campaign")
+_JSON_COMMANDS = ("validate", "derive", "bounds", "check", "tune", "repair", "envelope", "simulate", "campaign",
+                  "export")
 
 
 def _json_error_contract(args: list[str], r: Any, line: str) -> None:

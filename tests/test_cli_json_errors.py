@@ -59,7 +59,9 @@ def _error_doc(args: list[str], command: str, code: int = 2) -> dict:
 
 
 def _problem_args(command: str, path: Path) -> list[str]:
-    return {"derive": ["derive", str(path)]}.get(command, [command, str(path)])
+    # export needs its format and (new) output folder before it reads the problem
+    export = ["export", str(path), "--format", "json", "--out", str(path.parent / "exported")]
+    return {"derive": ["derive", str(path)], "export": export}.get(command, [command, str(path)])
 
 
 @pytest.mark.parametrize("command", sorted(COMMANDS))
@@ -81,7 +83,7 @@ def test_a_bad_field_is_a_json_error_naming_it_and_its_file(command: str, bad_fi
         err = _error_doc(["derive", "--rebuilt"], command)["error"]
         assert err["kind"] == "usage" and err["field"] == "--rebuilt"
         return
-    err = _error_doc([command, str(bad_field)], command)["error"]
+    err = _error_doc(_problem_args(command, bad_field), command)["error"]
     assert err["kind"] == "input"
     assert err["field"] == "task.force" and err["file"] == str(bad_field)
     assert err["message"].startswith("task.force: must be >= 0 N")
@@ -101,6 +103,9 @@ BAD_FLAGS = {
     "simulate": (["simulate", str(POINT), *GAINS, "--duration", "-1"], "input", "--duration"),
     "simulate-parse": (["simulate", str(POINT), *GAINS, "--seed", "-1"], "usage", "--seed"),
     "campaign": (["campaign", str(POINT), *GAINS, "--runs", "0"], "usage", "--runs"),
+    "export": (["export", str(POINT), "--format", "nope", "--out", "unused"], "input", "--format"),
+    "export-period": (["export", str(POINT), "--format", "c", "--out", "unused-folder", "--sample-period", "-1"],
+                      "input", "--sample-period"),
 }
 
 
