@@ -268,6 +268,9 @@ def _coefficients_by_parts(X: np.ndarray, Y: np.ndarray, matmul: bool, t: _Table
     q0 = 1 + t.n
     pk, pl, off = t.pair_k, t.pair_l, t.pair_off
     mmg = _mm_gen_einsum
+    # einsum is 5-10 times slower on a transposed layout (the boxes' axis not innermost, as a
+    # transpose or an inverse leaves it) than on a C-ordered copy, which costs far less
+    X, Y = np.ascontiguousarray(X), np.ascontiguousarray(Y)
     out = mmg(X[:, :, 0:1], Y, matmul)
     out[:, :, 1:] += mmg(X[:, :, 1:], Y[:, :, 0:1], matmul)
     XL, YL = X[:, :, 1:q0], Y[:, :, 1:q0]
