@@ -152,3 +152,48 @@ def test_the_log_series_holds_up_to_the_orientation_limit():
     ctx2 = Ctx(np.full((6, N), 1e-4))
     m6.series_of(BForm(m2, np.zeros((1, 1, N)), ctx2), m6.JLINV_C, 0)
     assert ctx2.ok.tolist() == [False, True, True, True]
+
+
+@pytest.mark.parametrize("which", [m6.ASINC, m6.JLINV_C])
+def test_the_batched_series_bracket_the_exact_sums(which):
+    """The series' derivatives of every box at once (float Horner and tail bounds, what
+    series_of uses) against exact rational arithmetic, at t = 0 and 24 random t in [0, 0.9],
+    derivatives 0..3: the polynomial part's float interval holds the exact sum and is at most
+    4 (n + 1) ulps wide (n the series' terms); the tail bound is at least the exact value of the bound's formula
+    and within 1e-12 relative of it; and the whole interval overlaps the arb ball evaluation
+    of each box (``_Series.deriv``, the reference). At t ≥ 1 (ASINC) the tail bound is
+    infinite, not a number."""
+    import math
+    from fractions import Fraction
+
+    from lyapforce.plant.so3series import asinc_coeffs
+
+    rng = np.random.default_rng(21)
+    t = np.concatenate([[0.0], rng.uniform(0.0, 0.9, 24)])
+    ser = m6._asinc_series(0.95) if which == m6.ASINC else m6._jlinv_series()
+    n = ser.n
+    if which == m6.ASINC:
+        C, rho = asinc_coeffs(n + 1)[-1], Fraction(1)
+    else:
+        C, rho = None, None  # C = 1/π², ρ = 1/(4π²): irrational, checked against arb below
+    for r in range(4):
+        lo, hi = ser.horner_many(t, r)
+        tails = ser.tail_many(t, r)
+        assert np.all(np.isfinite(tails)) and np.all(tails >= 0.0)
+        for k, tk in enumerate(t):
+            x = Fraction(float(tk))
+            exact = Fraction(0)
+            for j in range(n, r - 1, -1):
+                exact = exact * x + ser.q[j] * math.perm(j, r)
+            assert Fraction(float(lo[k])) <= exact <= Fraction(float(hi[k]))
+            assert hi[k] - lo[k] <= 4 * (n + 1) * 2.0**-52 * abs(float(exact)) + 1e-300  # 2 steps of 2 ulps a term
+            if C is not None:
+                q = Fraction(n + 2, n + 1) ** r * rho * x
+                bound = C * rho**r * Fraction(n + 1) ** r * (rho * x) ** (n + 1 - r) / (1 - q)
+                assert bound <= Fraction(float(tails[k])) <= bound * (1 + Fraction(1, 10**12)) + Fraction(1, 10**300)
+            top = float(np.nextafter(hi[k] + tails[k], np.inf))
+            ref = ser.deriv(arb(float(tk)), r)
+            assert arb(0.5 * (lo[k] + top), 0.5 * (top - lo[k]) * (1 + 1e-15) + 1e-300).overlaps(ref)
+            assert top <= float(ref.upper()) * (1 + 1e-12) + 1e-300  # no looser than the balls
+    if which == m6.ASINC:
+        assert np.all(np.isinf(ser.tail_many(np.array([1.0, 1.5]), 3)))

@@ -211,6 +211,9 @@ class Ctx:
 
     def check(self, *arrays: np.ndarray) -> None:
         for a in arrays:
+            # the common case in two reductions and no temporary (NaN fails both comparisons)
+            if a.size == 0 or (a.max() <= BIG and a.min() >= -BIG):
+                continue
             bad = ~(np.abs(a) <= BIG)
             if bad.any():
                 self.ok &= ~bad.reshape(-1, self.N).any(axis=0)

@@ -42,12 +42,14 @@ balls of :mod:`lyapforce.plant.proof6` are the reference engine.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from fractions import Fraction
 
 import numpy as np
 from flint import arb, arb_mat, fmpq
+from flint import ctx as flint_ctx
 
 from lyapforce.plant.mrforms import BForm, ChainForms, Ctx, _dn, _up, _upn, mr_of
 from lyapforce.plant.so3series import COS_THETA_MIN, asinc_coeffs, jlinv_coeffs
@@ -85,34 +87,84 @@ def ball_form(mid: np.ndarray, rad: np.ndarray, ctx: Ctx) -> BForm:
     return BForm(m, rr, ctx)
 
 
-def _arb_mr(a: arb) -> tuple[float, float]:
-    """``(mid, rad)`` floats of a ball, the float ball containing it."""
-    m, r = mr_of(arb_mat([[a]]))
-    return float(m[0, 0]), float(r[0, 0])
-
-
 # --------------------------------------------------------------------------- series
 class _Series:
     """A power series ``Σ c_k t^k`` with exact rational ``c_0..c_n`` and tails bounded by
     ``c_k ≤ C ρ^k`` for ``k > n`` (module docstring), on ``0 ≤ t < 1/ρ``."""
 
     def __init__(self, coeffs: tuple[Fraction, ...], C: Callable[[], arb], rho: Callable[[], arb]) -> None:
+        self.q = coeffs
         self.c = [arb(fmpq(f.numerator, f.denominator)) for f in coeffs]
         self.n = len(coeffs) - 1
         self._C, self._rho = C, rho
+        self._consts: tuple[arb, arb] | None = None
+        self._scaled: dict = {}  # per derivative: the scaled coefficients and tail constants
+
+    def _tail_consts(self) -> tuple[arb, arb]:
+        """``(C, ρ)`` as balls, computed once (a series is built at one working precision:
+        :func:`_series`)."""
+        if self._consts is None:
+            self._consts = (self._C(), self._rho())
+        return self._consts
 
     def deriv(self, t: arb, r: int) -> arb:
-        """The r-th derivative at ``t ≥ 0`` (a ball), its tail included."""
+        """The r-th derivative at ``t ≥ 0`` (a ball), its tail included: the reference the tests
+        check :meth:`horner_many` and :meth:`tail_many` (what :func:`series_of` uses) against."""
         acc = arb(0)
         for k in range(self.n, r - 1, -1):
             fall = math.perm(k, r)
             acc = acc * t + self.c[k] * fall
         return acc + self.tail(t, r)
 
+    def horner_many(self, t: np.ndarray, r: int) -> tuple[np.ndarray, np.ndarray]:
+        """Floats ``(lo, hi)`` holding the r-th derivative's polynomial part (no tail) at every
+        ``t ≥ 0`` of the array (exact floats).
+
+        Every coefficient ``c_k k!/(k−r)!`` is positive and ``t ≥ 0``, so Horner's rule in
+        float arithmetic rounded to nearest, each result stepped one float down (``lo``) or up
+        (``hi``), brackets the exact sum: a rounding error is at most half the spacing at the
+        result, subnormal ones included.
+        """
+        if r not in self._scaled:
+            v = np.array([float(self.q[k] * math.perm(k, r)) for k in range(r, self.n + 1)])
+            self._scaled[r] = (_dn(v), _upn(v))  # float(Fraction) is correctly rounded
+        cl, ch = self._scaled[r]
+        lo, hi = np.zeros_like(t), np.zeros_like(t)
+        for j in range(len(cl) - 1, -1, -1):
+            lo = _dn(_dn(lo * t) + cl[j])
+            hi = _upn(_upn(hi * t) + ch[j])
+        return lo, hi
+
+    def tail_many(self, b: np.ndarray, r: int) -> np.ndarray:
+        """Upper bounds (floats) of the r-th derivative's tail at every ``b ≥ 0`` of the array,
+        ``inf`` where the bound does not hold: :meth:`tail`'s bound
+        ``C ρ^r (n+1)^r (ρ b)^(n+1−r) / (1 − q)``, ``q = ((n+2)/(n+1))^r ρ b``, with its
+        constants as balls once and each float operation on positive numbers stepped up (the
+        denominator down)."""
+        n = self.n
+        if ("tail", r) not in self._scaled:
+            C, rho = self._tail_consts()
+            K = C * rho**r * arb(n + 1) ** r
+            ratio = (arb(n + 2) / (n + 1)) ** r * rho
+            self._scaled[("tail", r)] = tuple(_upn(np.array(float(v.upper()))) for v in (K, ratio, rho))
+        K, ratio, rho = self._scaled[("tail", r)]
+        b = np.maximum(b, 0.0)
+        q = _upn(ratio * b)
+        den = _dn(1.0 - q)
+        x, p = _upn(rho * b), n + 1 - r
+        pw = np.ones_like(b)
+        while p:  # x**p by squaring, every product stepped up (x ≥ 0)
+            if p & 1:
+                pw = _upn(pw * x)
+            x, p = _upn(x * x), p >> 1
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            bound = _upn(_upn(K * pw) / den)
+        return np.where((q < 1.0) & (den > 0.0) & np.isfinite(bound), bound, np.inf)
+
     def tail(self, t: arb, r: int) -> arb:
         """A ball ``[0, bound]`` holding the r-th derivative's tail at ``t`` (``[±inf]`` if unbounded)."""
         n = self.n
-        C, rho = self._C(), self._rho()
+        C, rho = self._tail_consts()
         b = arb(max(0.0, _upn(np.array(float(t.upper()))).item()))
         q = (arb(n + 2) / (n + 1)) ** r * rho * b  # the ratio as an exact ball, not a rounded float
         if not q < 1:
@@ -128,13 +180,23 @@ def _asinc_series(b_max: float) -> _Series:
     n = 60  # the tail at t = 1/2 is below 1e-16 of the sum; the bound holds to t ≈ 0.95
     while n < 2000 and ((n + 2) / (n + 1)) ** 5 * b_max >= 0.999:
         n *= 2
-    cs = asinc_coeffs(n + 1)
-    last = cs[-1]
-    return _Series(cs[:-1], lambda: arb(fmpq(last.numerator, last.denominator)), lambda: arb(1))
+    return _series(ASINC, n, flint_ctx.prec)
 
 
 def _jlinv_series() -> _Series:
-    return _Series(jlinv_coeffs(20), lambda: 1 / arb.pi() ** 2, lambda: 1 / (4 * arb.pi() ** 2))
+    return _series(JLINV_C, 20, flint_ctx.prec)
+
+
+@functools.lru_cache(maxsize=16)
+def _series(which: str, n: int, prec: int) -> _Series:
+    """The series ``which`` with ``n`` terms, its coefficients as balls at working precision
+    ``prec`` (built once per precision: converting the rationals cost more than evaluating)."""
+    del prec  # the cache key: balls made at one precision are not reused at another
+    if which == JLINV_C:
+        return _Series(jlinv_coeffs(n), lambda: 1 / arb.pi() ** 2, lambda: 1 / (4 * arb.pi() ** 2))
+    cs = asinc_coeffs(n + 1)
+    last = cs[-1]
+    return _Series(cs[:-1], lambda: arb(fmpq(last.numerator, last.denominator)), lambda: arb(1))
 
 
 ASINC = "asinc"
@@ -181,14 +243,8 @@ def series_of(T: BForm, which: str, order: int = 0, t_max: float | None = None) 
         ser = _asinc_series(float(np.max(b_hi[ok])) if ok.any() else 0.0)
     else:
         ser = _jlinv_series()
-    for n in range(N):
-        if not ok[n]:
-            f3[n] = np.inf
-            continue
-        tcn = arb(float(tc[n]))
-        for r in range(3):
-            f[r, :, n] = _arb_mr(ser.deriv(tcn, order + r))
-        f3[n] = _upn(np.array(float(ser.deriv(arb(float(b_hi[n])), order + 3).upper()))).item()
+    _series_many(ser, order, np.where(ok, tc, 0.0), np.where(ok, b_hi, 0.0), f, f3)
+    f3 = np.where(ok, f3, np.inf)
     ctx.ok &= ok & np.isfinite(f3)
     f3 = np.where(np.isfinite(f3), f3, 0.0)
     half = f[2] * 0.5  # exact (a power of two)
@@ -198,6 +254,19 @@ def series_of(T: BForm, which: str, order: int = 0, t_max: float | None = None) 
     out = F0 + F1.times(delta) + F2.times(delta.times(delta))
     rem = _up(_up(f3 / 6.0) * _up(_up(dmax * dmax) * dmax))
     return BForm(out.m, _up(out.rr + rem[None, None]), ctx)
+
+
+def _series_many(ser: _Series, order: int, tc: np.ndarray, b_hi: np.ndarray, f: np.ndarray, f3: np.ndarray) -> None:
+    """``f[r] = (mid, rad)`` of the derivative ``order + r`` (r < 3) at every ``tc`` and ``f3`` ≥
+    the derivative ``order + 3`` at ``b_hi``, the boxes all at once (:meth:`_Series.horner_many`,
+    :meth:`_Series.tail_many`; ``inf`` where a tail is unbounded)."""
+    for r in range(3):
+        lo, hi = ser.horner_many(tc, order + r)
+        top = _upn(hi + ser.tail_many(tc, order + r))
+        mid = 0.5 * (lo + top)
+        f[r, 0] = mid
+        f[r, 1] = _upn(np.maximum(_upn(top - mid), _upn(mid - lo)))
+    f3[:] = _upn(ser.horner_many(b_hi, order + 3)[1] + ser.tail_many(b_hi, order + 3))
 
 
 def _minus_centre(T: BForm) -> BForm:
