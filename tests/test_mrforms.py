@@ -674,11 +674,24 @@ def test_covering_of_a_6dof_box_beats_the_frobenius_bound_and_holds_at_points():
     rng = np.random.default_rng(3)
     pts = [_phi_true(arm.dB_dx(q + rng.uniform(-h, h, 6)), rng, 8) for _ in range(6)]
     guide = max(pts)
-    got = proof._phi_cover_nd(list(enc.D), 1.15 * guide, guide, None)
+    balls = proof._phi_cover_nd(list(enc.D), 1.15 * guide, guide, None)
+    assert balls is not None
+    Dm, Dr = balls
+
+    def cover(Dms, Drs, targets):  # noqa: ANN001, ANN202
+        return mf.phi_covering_nd(np.stack(Dms, axis=-1), np.stack(Drs, axis=-1), np.array(targets),
+                                  proof.PHI_CELLS_ND)
+
+    got = float(cover([Dm], [Dr], [1.15 * guide])[0])
     fro = _phi_frobenius(list(enc.D))
     assert guide <= got <= 1.15 * guide < fro
-    # a target the covering cannot reach from these balls: skipped (inf), the box is split instead
-    assert proof._phi_cover_nd(list(enc.D), 0.9 * guide, guide, None) == float("inf")
+    # the proof covers a batch's boxes in one call: each box's bound is the one its own call
+    # gives (here beside a box with twice the radii and a lower target), bit for bit
+    alone = float(cover([Dm], [2 * Dr], [1.1 * guide])[0])
+    both = cover([Dm, Dm], [Dr, 2 * Dr], [1.15 * guide, 1.1 * guide])
+    assert both.tolist() == [got, alone]
+    # a target the covering cannot reach from these balls: skipped (None), the box is split instead
+    assert proof._phi_cover_nd(list(enc.D), 0.9 * guide, guide, None) is None
 
 
 # --------------------------------------------------------------------------- forms in six variables
@@ -827,3 +840,38 @@ def test_six_variable_product_coefficients_are_the_exact_sums_within_their_round
                         mag[q] += abs(F(xa) * F(yb))
                 for q in range(t.ncoef):
                     assert abs(F(got[a, b, q, n]) - exact[q]) <= F(mf.G) * mag[q], (a, b, q, n)
+
+
+def test_the_stacked_norm_bound_of_phi_holds_for_members_and_beats_frobenius_on_the_arm():
+    """φ ≤ ‖[D_1 … D_6]‖₂ (:func:`mrforms.phi_stack_many`): on 12 random symmetric ball tensors
+    (6, 6, 6) the bound is ≥ φ of 5 random symmetric members of each ball (ascent from 8
+    starts) and ≥ the exact √λ_max(Σ D_i D_iᵀ) of its midpoint; on the UR5's whole arm (tool
+    pointing down, 8 poses of the 6-DOF benchmark box, thin balls) it lies between φ and the
+    Frobenius bound of the same tensor, and within 20 % of φ (measured 8-16 %, Frobenius 28-48 %)."""
+    from lyapforce.plant.operational import ur5_arm6
+    from lyapforce.spec import OperationalCoordinates
+
+    rng = np.random.default_rng(17)
+    N = 12
+    Dm = rng.standard_normal((6, 6, 6, N))
+    Dm = 0.5 * (Dm + Dm.transpose(0, 2, 1, 3))
+    Dr = rng.uniform(0.0, 0.05, (6, 6, 6, N))
+    Dr = 0.5 * (Dr + Dr.transpose(0, 2, 1, 3))
+    got = mf.phi_stack_many([(Dm[i], Dr[i]) for i in range(6)])
+    for k in range(N):
+        S = sum(Dm[i, :, :, k] @ Dm[i, :, :, k].T for i in range(6))
+        assert np.sqrt(np.linalg.eigvalsh(S).max()) <= got[k]
+        for _ in range(5):
+            t = rng.uniform(-1, 1, (6, 6, 6))
+            t = 0.5 * (t + t.transpose(0, 2, 1))
+            assert _phi_true(Dm[..., k] + t * Dr[..., k], rng, 8) <= got[k] * (1 + 1e-12)
+    arm = ur5_arm6().with_coordinates(OperationalCoordinates(reference_orientation=(np.pi, 0.0, 0.0), length_scale=0.1))
+    for _ in range(8):
+        x = np.array([0.4, 0.0, 0.15, 0.0, 0.0, 0.0]) + np.r_[rng.uniform(-0.025, 0.025, 3), rng.uniform(-0.005, 0.005, 3)]
+        D = arm.dB_dx(arm.ik(x, branch="left_up_noflip"))
+        balls = [(D[i][..., None], np.full((6, 6, 1), 1e-9)) for i in range(6)]
+        stack = float(mf.phi_stack_many(balls)[0])
+        fro = float(mf.phi_frobenius_many(balls)[0])
+        phi = _phi_true(D, rng, 20)
+        assert phi <= stack < fro
+        assert stack <= 1.2 * phi

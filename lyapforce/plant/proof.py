@@ -1193,6 +1193,7 @@ class _Search:
     count: int = 0
     batch: int = 1  # open boxes split together (their children's enclosures computed at once)
     phi_pending: list = field(default_factory=list)  # (box, target) whose covering is deferred
+    phi_pending_nd: list = field(default_factory=list)  # m ≠ 3: (box, target, (Dm, Dr)), likewise
 
 
 def _seed_attained(
@@ -1408,14 +1409,20 @@ def _bound_box_rest(s: _Search, b: _Box) -> bool:
         (b.lam_max - att.lam_max) / att.lam_max,
         (att.sigma - b.sigma) / att.sigma,
     ) > tol:
+        # (σ's gap counts here though the search does not refine for it (_excess): on the
+        # 6-DOF benchmark box, where σ_min(J_x)'s bound stays loose, that keeps the S⁵
+        # covering from every box, and letting it run cost more than it gained — measured
+        # 2026-12-25: 38 399 boxes in 300 s, Φ within 39 %, against 51 199 and 25 % without)
         return True
     guide = _attain_phi(s, b)
     if not math.isfinite(guide):
         guide = _phi_mid(enc.D)
     if len(enc.D) != 3:
-        # m = 6: the covering of S⁵ (mrforms.phi_covering_nd) on the balls of D, when it
-        # can pay off (_phi_cover_nd)
-        b.phi = min(b.phi, _phi_cover_nd(enc.D, target, guide, b.phi_dir))
+        # m = 6: the covering of S⁵ (mrforms.phi_covering_nd) on the balls of D, when it can
+        # pay off (_phi_cover_nd), deferred to _phi_covers: the batch's boxes at once
+        balls = _phi_cover_nd(enc.D, target, guide, b.phi_dir)
+        if balls is not None:
+            s.phi_pending_nd.append((b, target, balls))
         return True
     if isinstance(enc.pencil, _LazyPencil):
         # the covering of the batch's boxes together (_phi_covers); the same pre-check as _phi_ub:
@@ -1431,9 +1438,11 @@ def _bound_box_rest(s: _Search, b: _Box) -> bool:
 PHI_CELLS_ND = 1024
 
 
-def _phi_cover_nd(D: Sequence[arb_mat], target: float, guide: float, direction: np.ndarray | None) -> float:
-    """Upper bound of ``φ`` over the ball tensor ``D`` (m ≠ 3) by the covering of the sphere
-    (:func:`lyapforce.plant.mrforms.phi_covering_nd`), or ``inf`` when it cannot pay off.
+def _phi_cover_nd(D: Sequence[arb_mat], target: float, guide: float,
+                  direction: np.ndarray | None) -> tuple[np.ndarray, np.ndarray] | None:
+    """The float balls ``(Dm, Dr)`` (m, n, n) of the tensor ``D`` (m ≠ 3) for the covering of the
+    sphere (:func:`lyapforce.plant.mrforms.phi_covering_nd`, run by :func:`_phi_covers` for a
+    batch's boxes at once), or None when it cannot pay off.
 
     A cell's bound is at least its centre's norm plus the radius Weyl's inequality adds
     there, so when ``guide`` (φ at the box centre) plus ``‖Σ |e*_i| rad D_i‖₂`` at the centre's
@@ -1441,16 +1450,16 @@ def _phi_cover_nd(D: Sequence[arb_mat], target: float, guide: float, direction: 
     :func:`lyapforce.plant.mrforms.weyl_bounds_many`) exceeds ``target``, the box has to be
     split anyway and the covering is skipped (this only saves time)."""
     mr = [mrforms.mr_of(d) for d in D]
-    Dm = np.array([a for a, _ in mr])[..., None]
-    Dr = np.array([r for _, r in mr])[..., None]
+    Dm = np.array([a for a, _ in mr])
+    Dr = np.array([r for _, r in mr])
     if direction is not None and np.all(np.isfinite(direction)):
-        R = np.einsum("i,iab->ab", np.abs(direction), Dr[..., 0])
+        R = np.einsum("i,iab->ab", np.abs(direction), Dr)
         spread = min(float(np.linalg.norm(R)), float(R.sum(axis=1).max()))  # as weyl_bounds_many
     else:
         spread = 0.5 * float(np.sqrt(np.sum(Dr * Dr)))
     if not guide + spread <= target:
-        return math.inf
-    return float(mrforms.phi_covering_nd(Dm, Dr, np.array([target]), PHI_CELLS_ND)[0])
+        return None
+    return Dm, Dr
 
 
 def _phi_covers(s: _Search) -> None:
@@ -1459,6 +1468,14 @@ def _phi_covers(s: _Search) -> None:
     for b, target in s.phi_pending:
         groups.setdefault(id(b.enc.pencil.be), []).append((b, target))
     s.phi_pending.clear()
+    if s.phi_pending_nd:
+        # m ≠ 3: one covering call for all the boxes (each box's cells are refined and
+        # stopped on their own, as in a call of its own)
+        nd, s.phi_pending_nd = s.phi_pending_nd, []
+        got = mrforms.phi_covering_nd(np.stack([d[2][0] for d in nd], axis=-1), np.stack([d[2][1] for d in nd], axis=-1),
+                                      np.array([d[1] for d in nd]), PHI_CELLS_ND)
+        for (b, _t, _d), v in zip(nd, got.tolist(), strict=True):
+            b.phi = min(b.phi, v)
     for group in groups.values():
         be = group[0][0].enc.pencil.be
         got = be.phi_cover([b.enc.pencil.n for b, _ in group], np.array([t for _, t in group]), _PHI_CELLS)
