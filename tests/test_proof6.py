@@ -405,7 +405,7 @@ def test_batched_contraction_keeps_every_configuration_that_maps_into_the_pose_b
 
 
 def test_pencil_test_sharpens_the_6dof_eigenvalue_bounds_and_keeps_every_sampled_value(arm):
-    """The batch's eigenvalue and σ_min(J_x) bounds hold at sampled configurations, and the batched pencil test on 6×6 forms (``B_Q − μ J_xᵀJ_x ≻ 0`` iff ``λ_min(B) > μ``): from the
+    """The batch's eigenvalue, σ_min(J_x) and φ bounds hold at sampled configurations, and the batched pencil test on 6×6 forms (``B_Q − μ J_xᵀJ_x ≻ 0`` iff ``λ_min(B) > μ``): from the
     trivial bounds (0, 10⁶ kg) it raises λ_min and lowers λ_max on every box of the batch, and the
     eigenvalues of B at 50 random configurations of each box stay within the sharpened bounds
     (the float model's eigenvalues, 1e-9 relative slack for their rounding)."""
@@ -432,8 +432,9 @@ def test_pencil_test_sharpens_the_6dof_eigenvalue_bounds_and_keeps_every_sampled
     for (a, b), l_lo, l_hi, e in zip(boxes, lo, hi, encs, strict=True):
         # the batch's own bounds (form_eig_bounds, form_sigma_bounds), before any pencil test
         assert 0.0 < e.lam_bounds[0] < e.lam_bounds[1] and e.sigma_lb > 0.0
-        # the batch's Frobenius bound of φ is the ball one (intervals._phi_frobenius), to rounding
-        assert e.phi_frob == pytest.approx(_phi_frobenius(e.D), rel=1e-9)
+        # the batch's bound of φ: the smaller of the Frobenius one (the ball one of
+        # intervals._phi_frobenius, to rounding) and ‖[D_1 … D_6]‖₂ (mrforms.phi_stack_many)
+        assert e.phi_frob <= _phi_frobenius(e.D) * (1 + 1e-9)
         for _ in range(50):
             q = a + (b - a) * rng.random(6)
             Jx, _Ji, B = arm._point_data(q)[:3]
@@ -441,5 +442,7 @@ def test_pencil_test_sharpens_the_6dof_eigenvalue_bounds_and_keeps_every_sampled
             assert w[0] >= l_lo * (1 - 1e-9) and w[-1] <= l_hi * (1 + 1e-9)
             assert w[0] >= e.lam_bounds[0] * (1 - 1e-9) and w[-1] <= e.lam_bounds[1] * (1 + 1e-9)
             assert np.linalg.svd(Jx, compute_uv=False)[-1] >= e.sigma_lb * (1 - 1e-9)
-            dB = arm._point_data(q)[3]  # ∂B/∂x_i, (6, 6, 6): the Frobenius norm bounds φ from above
-            assert np.linalg.norm(dB.reshape(6, -1), 2) <= e.phi_frob * (1 + 1e-9)
+            dB = arm._point_data(q)[3]  # ∂B/∂x_i, (6, 6, 6): both relaxations bound φ from above
+            fro = np.linalg.norm(dB.reshape(6, -1), 2)
+            stack = np.sqrt(np.linalg.eigvalsh(sum(d @ d.T for d in dB)).max())
+            assert min(fro, stack) <= e.phi_frob * (1 + 1e-9)

@@ -1196,6 +1196,40 @@ def phi_frobenius_many(D: Sequence[tuple[np.ndarray, np.ndarray]]) -> np.ndarray
     return np.where(np.isfinite(phi), phi, np.inf)
 
 
+def phi_stack_many(D: Sequence[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """``φ ≤ ‖[D_1 … D_m]‖₂ = √λ_max(Σ_i D_i D_iᵀ)`` (N,) for ball tensors ``D_i`` (mid, rad), each
+    (n, n, N).
+
+    For a unit ``e``, ``Σ_i e_i D_i = [D_1 … D_m] (e ⊗ I)`` and ``‖e ⊗ I‖₂ = 1``, so the bound
+    holds for any matrices (no symmetry used). It is a different relaxation from
+    :func:`phi_frobenius_many` (neither is always the smaller; take the minimum): on the UR5's
+    whole arm, tool pointing down, it is 8-16 % above φ where that one is 28-48 % above
+    (measured at 8 random poses of the 6-DOF benchmark box). ``Σ_i D_i D_iᵀ`` in ball
+    arithmetic (sums of ``m·n ≤ 36`` products, inside the rounding bound ``G``), its largest
+    eigenvalue bounded by :func:`weyl_bounds_many`.
+
+    Parameters
+    ----------
+    D : sequence of (ndarray, ndarray)
+        ``D_i`` over each box (``∂B/∂x_i``), midpoints and radii.
+
+    Returns
+    -------
+    ndarray
+        ``inf`` where nothing is proved.
+    """
+    Dm = np.stack([e[0] for e in D])  # (m, n, n, N): i, a, k
+    Dr = np.stack([e[1] for e in D])
+    am = np.abs(Dm)
+    # (Σ D_i D_iᵀ)_ab ⊆ Σ m_iak m_ibk ± Σ (|m_iak| r_ibk + r_iak (|m_ibk| + r_ibk)), plus G Σ |m||m|
+    Sm = np.einsum("iakn,ibkn->abn", Dm, Dm)
+    Sr = _up(np.einsum("iakn,ibkn->abn", am, Dr) + np.einsum("iakn,ibkn->abn", Dr, am + Dr)
+             + G * np.einsum("iakn,ibkn->abn", am, am))
+    _lo, hi = weyl_bounds_many(Sm, Sr)
+    phi = _upn(np.sqrt(np.maximum(hi, 0.0)))
+    return np.where(np.isfinite(phi), phi, np.inf)
+
+
 def _scaled_slopes(F: BForm) -> list[tuple[np.ndarray, np.ndarray]]:
     """The linear parts ``L_k dq_k = (L_k h_k) t``, ``t ∈ [−1, 1]``, of a form's boxes (balls of
     the rounded products ``L_k h_k``): the steps differ by box, so the slopes carry them."""

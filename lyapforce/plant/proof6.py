@@ -842,7 +842,8 @@ class _Arm6Plant:
         # λ(B) and σ_min(J_x) of every box at once, as the per-box ball bounds would give them
         lam_lo, lam_hi = mrforms.form_eig_bounds(out["B"], parts["B"])
         sig = mrforms.form_sigma_bounds(out["Jx"], parts["Jx"])
-        phi_f = mrforms.phi_frobenius_many(Dparts)
+        # the smaller of two relaxations of φ (28): the Frobenius one and ‖[D_1 … D_6]‖₂
+        phi_f = np.minimum(mrforms.phi_frobenius_many(Dparts), mrforms.phi_stack_many(Dparts))
         for n in range(len(boxes)):
             if miss[n]:
                 res.append("outside")
