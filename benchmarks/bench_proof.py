@@ -31,7 +31,10 @@ Rows:
   σ_min and Frobenius bounds of the whole batch at once), 15 743 boxes, λ_m within 2.3 %, λ_M
   26 %, Φ 2.35 times, σ 72 % (a self-comparison). (An earlier session
   recorded about 26 000 boxes for the former code on another machine; this machine gives
-  7679 for it.) Not met. (The row
+  7679 for it.) Not met. Later that day on a faster host, back to back: with the batch's
+  series in floats, C-ordered products and Φ's stacked-norm bound (``mrforms.phi_stack_many``),
+  50 943 boxes, λ_m within 2.4 %, λ_M 8.3 %, Φ 25 %, σ 57 %; without the stacked bound 53 503
+  boxes, Φ 31 % (the same search otherwise: a self-comparison). Met for λ_m and λ_M, not for Φ. (The row
   passes a box budget of 10⁷ so that the time limit decides: the default 20 000 boxes ended an
   earlier run at 275 s.)
 * "proof 6-DOF estimate" (:func:`_row6_scaling`): not a proof run. The ∂B/∂x enclosures of
