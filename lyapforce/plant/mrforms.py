@@ -1184,14 +1184,21 @@ def phi_frobenius_many(D: Sequence[tuple[np.ndarray, np.ndarray]]) -> np.ndarray
     ndarray
         ``inf`` where nothing is proved.
     """
-    Dm = np.stack([e[0] for e in D])  # (m, m, m, N): i, a, b
+    # the Gram matrix ⟨D_i, D_j⟩ (i, j over the first axis, the sum over both matrix axes)
+    return _sqrt_top_eig_of_products(D, "iabn,jabn->ijn")
+
+
+def _sqrt_top_eig_of_products(D: Sequence[tuple[np.ndarray, np.ndarray]], spec: str) -> np.ndarray:
+    """``√λ_max`` (N,) of the sums of products ``einsum(spec, D, D)`` of the ball tensor ``D``
+    (stacked on a first axis), in ball arithmetic: ``Σ m m' ± Σ (|m| r' + r (|m'| + r'))`` plus
+    ``G Σ |m||m'|`` of rounding (sums of at most 36 products, inside ``G``), the eigenvalue
+    bounded by :func:`weyl_bounds_many`; ``inf`` where nothing is proved."""
+    Dm = np.stack([e[0] for e in D])
     Dr = np.stack([e[1] for e in D])
     am = np.abs(Dm)
-    # ⟨D_i, D_j⟩ ⊆ Σ m_i m_j ± Σ (|m_i| r_j + r_i (|m_j| + r_j)), plus G Σ |m_i||m_j| of rounding
-    Gm = np.einsum("iabn,jabn->ijn", Dm, Dm)
-    Gr = _up(np.einsum("iabn,jabn->ijn", am, Dr) + np.einsum("iabn,jabn->ijn", Dr, am + Dr)
-             + G * np.einsum("iabn,jabn->ijn", am, am))
-    _lo, hi = weyl_bounds_many(Gm, Gr)
+    Sm = np.einsum(spec, Dm, Dm)
+    Sr = _up(np.einsum(spec, am, Dr) + np.einsum(spec, Dr, am + Dr) + G * np.einsum(spec, am, am))
+    _lo, hi = weyl_bounds_many(Sm, Sr)
     phi = _upn(np.sqrt(np.maximum(hi, 0.0)))
     return np.where(np.isfinite(phi), phi, np.inf)
 
@@ -1218,16 +1225,8 @@ def phi_stack_many(D: Sequence[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
     ndarray
         ``inf`` where nothing is proved.
     """
-    Dm = np.stack([e[0] for e in D])  # (m, n, n, N): i, a, k
-    Dr = np.stack([e[1] for e in D])
-    am = np.abs(Dm)
-    # (Σ D_i D_iᵀ)_ab ⊆ Σ m_iak m_ibk ± Σ (|m_iak| r_ibk + r_iak (|m_ibk| + r_ibk)), plus G Σ |m||m|
-    Sm = np.einsum("iakn,ibkn->abn", Dm, Dm)
-    Sr = _up(np.einsum("iakn,ibkn->abn", am, Dr) + np.einsum("iakn,ibkn->abn", Dr, am + Dr)
-             + G * np.einsum("iakn,ibkn->abn", am, am))
-    _lo, hi = weyl_bounds_many(Sm, Sr)
-    phi = _upn(np.sqrt(np.maximum(hi, 0.0)))
-    return np.where(np.isfinite(phi), phi, np.inf)
+    # (Σ_i D_i D_iᵀ)_ab = Σ_i Σ_k D_iak D_ibk
+    return _sqrt_top_eig_of_products(D, "iakn,ibkn->abn")
 
 
 def _scaled_slopes(F: BForm) -> list[tuple[np.ndarray, np.ndarray]]:
