@@ -98,7 +98,8 @@ class _Series:
         self.n = len(coeffs) - 1
         self._C, self._rho = C, rho
         self._consts: tuple[arb, arb] | None = None
-        self._scaled: dict = {}  # per derivative: the scaled coefficients and tail constants
+        self._scaled: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # per derivative: c_k k!/(k−r)!, down, up
+        self._tail_floats: dict[int, tuple[np.ndarray, ...]] = {}  # per derivative: (K, ratio, ρ), up
 
     def _tail_consts(self) -> tuple[arb, arb]:
         """``(C, ρ)`` as balls, computed once (a series is built at one working precision:
@@ -142,12 +143,12 @@ class _Series:
         constants as balls once and each float operation on positive numbers stepped up (the
         denominator down)."""
         n = self.n
-        if ("tail", r) not in self._scaled:
+        if r not in self._tail_floats:
             C, rho = self._tail_consts()
             K = C * rho**r * arb(n + 1) ** r
             ratio = (arb(n + 2) / (n + 1)) ** r * rho
-            self._scaled[("tail", r)] = tuple(_upn(np.array(float(v.upper()))) for v in (K, ratio, rho))
-        K, ratio, rho = self._scaled[("tail", r)]
+            self._tail_floats[r] = tuple(_upn(np.array(float(v.upper()))) for v in (K, ratio, rho))
+        K, ratio, rho = self._tail_floats[r]
         b = np.maximum(b, 0.0)
         q = _upn(ratio * b)
         den = _dn(1.0 - q)
@@ -190,7 +191,8 @@ def _jlinv_series() -> _Series:
 @functools.lru_cache(maxsize=16)
 def _series(which: str, n: int, prec: int) -> _Series:
     """The series ``which`` with ``n`` terms, its coefficients as balls at working precision
-    ``prec`` (built once per precision: converting the rationals cost more than evaluating)."""
+    ``prec``, built once per precision (and with it the float coefficients and tail constants
+    that :meth:`_Series.horner_many` and :meth:`_Series.tail_many` cache)."""
     del prec  # the cache key: balls made at one precision are not reused at another
     if which == JLINV_C:
         return _Series(jlinv_coeffs(n), lambda: 1 / arb.pi() ** 2, lambda: 1 / (4 * arb.pi() ** 2))
