@@ -34,7 +34,9 @@ Rows:
   7679 for it.) Not met. Later that day on a faster host, back to back: with the batch's
   series in floats, C-ordered products and Φ's stacked-norm bound (``mrforms.phi_stack_many``),
   50 943 boxes, λ_m within 2.4 %, λ_M 8.3 %, Φ 25 %, σ 57 %; without the stacked bound 53 503
-  boxes, Φ 31 % (the same search otherwise: a self-comparison). Met for λ_m and λ_M, not for Φ. (The row
+  boxes, Φ 31 % (the same search otherwise: a self-comparison). Met for λ_m and λ_M, not for Φ.
+  The two smaller boxes of :data:`POSE_SMALL` (rows before it) close at 10 %: 1 cm × ±5 mrad in
+  13.2 s (991 boxes), 2.5 cm × ±25 mrad in 182.9 s (28 333 boxes), measured the same day. (The row
   passes a box budget of 10⁷ so that the time limit decides: the default 20 000 boxes ended an
   earlier run at 275 s.)
 * "proof 6-DOF estimate" (:func:`_row6_scaling`): not a proof run. The ∂B/∂x enclosures of
@@ -247,21 +249,27 @@ POSE_BRANCH = "left_up_noflip"
 POSE_MAX_BOXES = 10_000_000
 
 
-def _pose_box(branch: str):  # noqa: ANN202
+#: Smaller pose boxes round the same centre (half-widths m, rad) that the README quotes as
+#: closing at the 10 % target: a 1 cm cube × ±5 mrad and a 2.5 cm cube × ±25 mrad.
+POSE_SMALL = ((0.005, 0.005), (0.0125, 0.025))
+
+
+def _pose_box(branch: str, half_m: float = POSE_HALF_M, half_rad: float = POSE_HALF_RAD):  # noqa: ANN202
     from lyapforce.spec import OperationalCoordinates, PoseBox, Workspace
 
     c = np.array(POSE_CENTRE)
-    ws = Workspace(lower=tuple(c - POSE_HALF_M), upper=tuple(c + POSE_HALF_M), e_max=POSE_E_MAX, branch=branch)
+    e_max = POSE_E_MAX if half_m == POSE_HALF_M else half_m
+    ws = Workspace(lower=tuple(c - half_m), upper=tuple(c + half_m), e_max=e_max, branch=branch)
     coords = OperationalCoordinates(reference_orientation=(np.pi, 0.0, 0.0), length_scale=0.1)
-    return PoseBox(ws, (-POSE_HALF_RAD,) * 3, (POSE_HALF_RAD,) * 3, coords)
+    return PoseBox(ws, (-half_rad,) * 3, (half_rad,) * 3, coords)
 
 
-def _row6(branch: str) -> Row:
+def _row6(branch: str, half_m: float = POSE_HALF_M, half_rad: float = POSE_HALF_RAD) -> Row:
     """``proven_pose_bounds`` on the 6-DOF pose box: wall time, gaps, boxes (or where it stopped)."""
     from lyapforce.plant.operational import ur5_arm6
     from lyapforce.plant.proof6 import proven_pose_bounds
 
-    box = _pose_box(branch)
+    box = _pose_box(branch, half_m, half_rad)
     arm = ur5_arm6().with_coordinates(box.coordinates)
     load0 = _load()
     t0, c0 = time.perf_counter(), _cpu()
@@ -273,7 +281,7 @@ def _row6(branch: str) -> Row:
     except proof.ProofError as exc:
         p, status, why = None, type(exc).__name__, str(exc)
     t, cpu = time.perf_counter() - t0, _cpu() - c0
-    label = f"proof 6-DOF UR5 5 cm cube x ±0.05 rad, {branch}"
+    label = f"proof 6-DOF UR5 {200 * half_m:g} cm cube x ±{half_rad:g} rad, {branch}"
     target = f"<= {POSE_TIME_LIMIT_S:g} s, gaps <= {100 * POSE_TOL:g} %"
     load = f"load {load0:.1f} -> {_load():.1f}"
     if p is None:
@@ -375,5 +383,6 @@ def rows() -> list[Row]:
     out.append(dataclasses.replace(loaded, target=f"inside the default {DEFAULT_TIME_LIMIT:g} s budget, gaps <= "
                                                   f"{100 * TOL:g} %"))
     out.append(_branch_row(robot, ws))
+    out += [_row6(POSE_BRANCH, hm, hr) for hm, hr in POSE_SMALL]
     out += [_row6(POSE_BRANCH), _row6(proof.WORST), _row6_scaling()]
     return out
