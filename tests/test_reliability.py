@@ -181,6 +181,44 @@ class TestInterrupts:
             with pytest.raises(KeyboardInterrupt):
                 signal.getsignal(signal.SIGINT)(signal.SIGINT, None)
 
+    # A SIGINT that lands inside a ctypes callback (llvmlite's object-cache hook while numba
+    # compiles): Python drops the exception there and used to print its traceback.
+    _IN_CALLBACK = (
+        "import ctypes, os, signal, sys, time\n"
+        "from lyapforce.runtime import interrupt\n"
+        "CB = ctypes.CFUNCTYPE(None)\n"
+        "def hit():\n"
+        "    os.kill(os.getpid(), signal.SIGINT)\n"
+        "    t = time.monotonic()\n"
+        "    while time.monotonic() - t < 0.2: pass\n"
+        "def other():\n"
+        "    raise ValueError('not an interrupt')\n"
+        "before = sys.unraisablehook\n"
+        "with interrupt.noted():\n"
+        "    CB(hit)()\n"
+        "    print('after the callback', interrupt.requested())\n"
+        "    CB(other)()\n"
+        "print('hook put back', sys.unraisablehook is before)\n"
+    )
+
+    def test_an_interrupt_dropped_in_a_callback_is_noted_and_not_printed(self) -> None:
+        env = dict(os.environ, PYTHONPATH=str(ROOT))
+        r = subprocess.run([sys.executable, "-c", self._IN_CALLBACK], capture_output=True, text=True,
+                           env=env, cwd=ROOT, timeout=60)
+        assert r.returncode == 0, r.stderr
+        assert r.stdout.splitlines() == ["after the callback True", "hook put back True"]
+        assert "KeyboardInterrupt" not in r.stderr  # the noted interrupt is quiet …
+        assert "ValueError: not an interrupt" in r.stderr  # … any other exception still shows
+
+    def test_without_the_note_python_prints_the_dropped_interrupt(self) -> None:
+        """The other side: outside :func:`noted` the callback's interrupt is printed as before
+        (so the test above sees the hook's effect, not a Python that never prints)."""
+        src = self._IN_CALLBACK.replace("with interrupt.noted():", "if True:")
+        env = dict(os.environ, PYTHONPATH=str(ROOT))
+        r = subprocess.run([sys.executable, "-c", src], capture_output=True, text=True, env=env,
+                           cwd=ROOT, timeout=60)
+        assert "KeyboardInterrupt" in r.stderr, r.stderr
+
     def test_keyboard_interrupt_is_one_line_and_exit_130(self) -> None:
         def body() -> None:
             raise KeyboardInterrupt

@@ -2,10 +2,14 @@
 
 Python raises ``KeyboardInterrupt`` wherever the interpreter happens to be when SIGINT
 arrives. Inside a finaliser or a weak-reference callback (numba's compiler runs such
-callbacks while it compiles) the exception is printed as "Exception ignored in …" and
-dropped, and the work goes on. While :func:`noted` is active, SIGINT also sets a flag:
-long loops call :func:`check` at their steps, and the command line's error wrapper ends
-with exit code 130 when the flag is set, even if the exception itself was swallowed.
+callbacks while it compiles, and llvmlite's object-cache hook is a ctypes callback) the
+exception is dropped and the work goes on. While :func:`noted` is active, SIGINT also sets
+a flag: long loops call :func:`check` at their steps, and the command line's error wrapper
+ends with exit code 130 when the flag is set, even if the exception itself was swallowed.
+Python would also print such a dropped interrupt as "Exception ignored in …" with a
+traceback; :func:`noted` (and :func:`catch_sigterm`) install a ``sys.unraisablehook`` that
+keeps quiet about a ``KeyboardInterrupt`` once the flag is set (the flag ends the command)
+and hands every other unraisable exception to the hook that was there before.
 
 SIGTERM (``kill PID``, a job scheduler's stop) is handled the same way once the command
 line has called :func:`catch_sigterm`: it raises :class:`Terminated`, a
@@ -19,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 from typing import Any
@@ -39,13 +44,34 @@ def _term_handler(signum: int, frame: Any) -> None:
     raise Terminated
 
 
+def _quiet_unraisable(unraisable: Any) -> None:
+    """``sys.unraisablehook``: a noted interrupt dropped in a callback is not printed."""
+    if isinstance(unraisable.exc_value, KeyboardInterrupt) and (_SEEN.is_set() or _TERM.is_set()):
+        return  # the flag is set: check() and the command line's wrapper end the command
+    _PREVIOUS_HOOK[0](unraisable)
+
+
+_PREVIOUS_HOOK: list[Any] = [sys.__unraisablehook__]
+
+
+def _install_quiet_hook() -> Any:
+    """Put :func:`_quiet_unraisable` in place; return the hook it replaced."""
+    old = sys.unraisablehook
+    if old is not _quiet_unraisable:
+        _PREVIOUS_HOOK[0] = old
+        sys.unraisablehook = _quiet_unraisable
+    return old
+
+
 def catch_sigterm() -> None:
     """Turn SIGTERM into :class:`Terminated` in this process (main thread only; a caller that
     installed its own handler keeps it). Forked workers must put the default back
-    (:func:`lyapforce.runtime.forkmap.worker_init` does)."""
+    (:func:`lyapforce.runtime.forkmap.worker_init` does). A ``Terminated`` dropped inside a
+    callback is not printed (see the module's text)."""
     if (threading.current_thread() is threading.main_thread()
             and signal.getsignal(signal.SIGTERM) in (signal.SIG_DFL, None)):
         signal.signal(signal.SIGTERM, _term_handler)
+        _install_quiet_hook()
 
 
 def terminated() -> bool:
@@ -77,7 +103,8 @@ def noted() -> Iterator[None]:
     """Note every SIGINT while the block runs (and still raise ``KeyboardInterrupt``).
 
     Only in the main thread, and only when SIGINT has Python's default handler (a caller
-    that installed its own keeps it).
+    that installed its own keeps it). While it runs, a noted interrupt that Python drops
+    inside a callback is not printed (``sys.unraisablehook``; other exceptions still are).
     """
     if (threading.current_thread() is not threading.main_thread()
             or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
@@ -86,10 +113,12 @@ def noted() -> Iterator[None]:
     _SEEN.clear()
     _FIRST.clear()
     old = signal.signal(signal.SIGINT, _handler)
+    old_hook = _install_quiet_hook()
     try:
         yield
     finally:
         signal.signal(signal.SIGINT, old)
+        sys.unraisablehook = old_hook
         _SEEN.clear()  # a later block (or a library call outside one) starts afresh
 
 
