@@ -800,6 +800,37 @@ def test_forms_in_six_variables_hold_exactly_at_points(seed):
                     assert ball.overlaps(val) and (ball - val).contains(0)
 
 
+def test_the_inverse_keeps_the_cancellations_of_z_times_the_linear_part():
+    """``X(δ) = A(I + Σ δ_k N_k)`` with ``A`` of condition number 10³: ``Z L_k = N_k`` is small, but
+    ``|Z||L_k| = |A⁻¹||A N_k|`` is about κ times larger. The inverse's remainder is bounded with
+    the products ``Z L_k`` taken with their signs, so the box is enclosed (with ``|Z||L_k|`` the
+    Neumann bound ``e < 1`` failed), the result holds the exact inverse at corners and random
+    points (exact rationals), and the remainder, relative to ``max |A⁻¹|``, is within a factor 4
+    of the one for ``A = I`` (measured 2.7: it does not grow like κ)."""
+    rng = np.random.default_rng(31)
+    U, _ = np.linalg.qr(rng.standard_normal((6, 6)))
+    V, _ = np.linalg.qr(rng.standard_normal((6, 6)))
+    h = np.full((6, 1), 0.01)
+    Nk = rng.uniform(-0.05, 0.05, (6, 6, 6))
+    rel = []
+    for A in (np.eye(6), U @ np.diag(np.geomspace(1.0, 1e-3, 6)) @ V.T):
+        m = np.zeros((6, 6, 28, 1))
+        m[:, :, 0, 0] = A
+        for k in range(6):
+            m[:, :, 1 + k, 0] = A @ Nk[k]
+        ctx = mf.Ctx(h)
+        X = mf.BForm(m, np.zeros((6, 6, 1)), ctx)
+        Z = X.inv()
+        assert ctx.ok[0]
+        old_e = np.abs(np.linalg.inv(A)) @ sum(np.abs(A @ Nk[k]) * 0.01 for k in range(6))
+        if A[0, 1] != 0.0:
+            assert np.abs(old_e).sum(axis=1).max() > 1.0  # the bound without the signs fails here
+        for dq in _dq_points_n(h, 0, rng, 2):
+            _assert_holds_n(Z, 0, dq, _inv_exact_n(_members_n(X, 0, dq, rng)))
+        rel.append(float(Z.rr[:, :, 0].max() / np.abs(np.linalg.inv(A)).max()))
+    assert rel[1] <= 4.0 * rel[0], rel
+
+
 def test_forms_in_six_variables_are_second_order():
     """The inverse of a 6×6 form with a linear part: its remainder shrinks as h³ (halving h
     divides it by about 8, at least by 6), so the linear and quadratic parts are exact."""

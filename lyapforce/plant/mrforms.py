@@ -536,12 +536,17 @@ class BForm:
         m = np.stack([c.m for c in coef], axis=2)
         err = np.stack([c.r for c in coef], axis=2)
         # remainder: −Zρ Z + Z(L Z S + S Z L + S Z S)Z − E³(I + E)^{-1}Z, with Δ = L + S, E = ZΔ
-        cX, lX, qX = self._abs_parts()
-        del cX
+        _cX, _lX, qX = self._abs_parts()
         Za = Zb.abs_upper()
-        La = lX  # |L| ≤ Σ |L_k| h_k (centred)
         Sa = _up(qX + self.rr)  # |S| ≤ quadratic part + remainder (as absolute bounds)
-        Ea = _up(_mm(Za, _up(La + Sa)))
+        # |ZL| ≤ Σ_k |Z L_k| h_k, the products' balls taken with their signs (the cancellations
+        # of Z L_k kept: |Z||L_k| was about 5 times larger on 6-joint boxes), and |ZS| ≤ |Z||S|
+        ZLa = ZL[0].abs_upper() * ctx.mb[1]
+        for k in range(1, ctx.n):
+            ZLa = _up(ZLa + ZL[k].abs_upper() * ctx.mb[1 + k])
+        ZLa = _up(ZLa)
+        ZSa = _up(_mm(Za, Sa))
+        Ea = _up(ZLa + ZSa)
         # any norm that bounds every entry serves: the smaller of ‖·‖∞ and ‖·‖₁
         e = np.minimum(_up(Ea.sum(axis=1).max(axis=0)), _up(Ea.sum(axis=0).max(axis=0)))
         ctx.inv_e = np.maximum(ctx.inv_e, np.where(np.isfinite(e), e, np.inf))
@@ -552,8 +557,9 @@ class BForm:
         f = _up(e_safe * e_safe / (1.0 - e_safe))
         inv_b = _up(eye + Ea + f[None, None, :])
         t1 = _mm(_mm(Za, self.rr), Za)
-        mid = _mm(_mm(La, Za), Sa) + _mm(_mm(Sa, Za), La) + _mm(_mm(Sa, Za), Sa)
-        t2 = _mm(_mm(Za, _up(mid)), Za)
+        # Z(LZS + SZL + SZS)Z = ((ZL)(ZS) + (ZS)(ZL) + (ZS)(ZS))Z
+        mid = _mm(ZLa, ZSa) + _mm(ZSa, ZLa) + _mm(ZSa, ZSa)
+        t2 = _mm(_up(mid), Za)
         t3 = _mm(_mm(_mm(_mm(Ea, Ea), Ea), inv_b), Za)
         rr = _up(_up(t1) + _up(t2) + _up(t3))
         return self._with_error(m, rr, err)
