@@ -529,9 +529,19 @@ class BForm:
         L = [_Ball(self.m[:, :, 1 + k], np.zeros_like(Y), ctx) for k in range(ctx.n)]
         ZL = [Zb @ Lk for Lk in L]
         coef: list[_Ball] = [Zb] + [-(z @ Zb) for z in ZL]
+        # |E_L²| ≤ Σ_k |(Z L_k)²| h_k² + Σ_{k<n} |Z L_k Z L_n + Z L_n Z L_k| h_k h_n (E_L = Σ_k dq_k Z L_k),
+        # the products with their signs, as for |ZL| below (|ZL|² was about twice as large)
+        E2L = np.zeros_like(Y)
         for j, (k, n) in enumerate(ctx.t.pairs):
             Pj = _Ball(self.m[:, :, 1 + ctx.n + j], np.zeros_like(Y), ctx)
-            q = (ZL[k] @ ZL[k] @ Zb) if k == n else (ZL[k] @ ZL[n] @ Zb + ZL[n] @ ZL[k] @ Zb)
+            if k == n:
+                P2 = ZL[k] @ ZL[k]
+                q = P2 @ Zb
+            else:
+                P1, P2 = ZL[k] @ ZL[n], ZL[n] @ ZL[k]
+                q = P1 @ Zb + P2 @ Zb
+                P2 = P1 + P2
+            E2L = _up(E2L + _up(P2.abs_upper() * ctx.mb[1 + ctx.n + j]))
             coef.append(q - Zb @ Pj @ Zb)
         m = np.stack([c.m for c in coef], axis=2)
         err = np.stack([c.r for c in coef], axis=2)
@@ -560,7 +570,10 @@ class BForm:
         # Z(LZS + SZL + SZS)Z = ((ZL)(ZS) + (ZS)(ZL) + (ZS)(ZS))Z
         mid = _mm(ZLa, ZSa) + _mm(ZSa, ZLa) + _mm(ZSa, ZSa)
         t2 = _mm(_up(mid), Za)
-        t3 = _mm(_mm(_mm(_mm(Ea, Ea), Ea), inv_b), Za)
+        # |E³| ≤ |E²||E| and |E||E²|, |E²| ≤ |E_L²| + |ZL||ZS| + |ZS||ZL| + |ZS|²
+        E2 = _up(E2L + _up(_mm(ZLa, ZSa) + _mm(ZSa, ZLa) + _mm(ZSa, ZSa)))
+        E3 = np.minimum(_up(_mm(E2, Ea)), _up(_mm(Ea, E2)))
+        t3 = _mm(_mm(E3, inv_b), Za)
         rr = _up(_up(t1) + _up(t2) + _up(t3))
         return self._with_error(m, rr, err)
 
@@ -754,7 +767,7 @@ def forms_batch(ev, qc: np.ndarray, h: np.ndarray) -> dict:  # noqa: ANN001 - Ch
         a = [Jinv.entry(k, i) for k in range(3)]
         dJx = a[0].times(dJ[0]) + a[1].times(dJ[1]) + a[2].times(dJ[2])
         dMx = a[0].times(dM[0]) + a[1].times(dM[1]) + a[2].times(dM[2])
-        K = (B @ dJx) @ Jinv
+        K = B @ (dJx @ Jinv)  # as _operational: the remainder of B meets |∂J/∂x_i J⁻¹|, not |∂J/∂x_i||J⁻¹|
         D.append((Jit @ dMx) @ Jinv - K - K.T())
     return {"ctx": ctx, "p": pf, "J": J, "M": M, "B": B, "D": D, "position_ok": position_ok}
 

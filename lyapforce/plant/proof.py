@@ -512,7 +512,7 @@ def _operational(J: arb_mat, M: arb_mat, dJ, dM) -> tuple[arb_mat, arb_mat, tupl
         a0, a1, a2 = Jinv[0, i], Jinv[1, i], Jinv[2, i]  # each entry (and its form's parts) once
         dJx = dJ[0] * a0 + dJ[1] * a1 + dJ[2] * a2
         dMx = dM[0] * a0 + dM[1] * a1 + dM[2] * a2
-        K = B * dJx * Jinv
+        K = B * (dJx * Jinv)  # B's enclosure meets the product ∂J/∂x_i J⁻¹ (tighter than B ∂J/∂x_i first)
         D.append(Jit * dMx * Jinv - K - K.transpose())
     return Jinv, B, tuple(D)
 

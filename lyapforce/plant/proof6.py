@@ -431,7 +431,7 @@ class PoseEvaluator:
             Jit = Ji.transpose()
             Bq = []
             for k in range(n):
-                K = B * dJx[k] * Ji
+                K = B * (dJx[k] * Ji)  # B's ball meets the product ∂J_x/∂q_k J_x⁻¹ (tighter)
                 Bq.append(Jit * dM[k] * Ji - K - K.transpose())
             B = _intersect(B, _mean_value(B_c, Bq, steps))
         # ∂B/∂x_i = Σ_k ∂B/∂q_k ∂q_k/∂x_i (the chain rule; (∂q/∂x) = J_x⁻¹)
