@@ -35,15 +35,23 @@ Rows:
   series in floats, C-ordered products and Φ's stacked-norm bound (``mrforms.phi_stack_many``),
   50 943 boxes, λ_m within 2.4 %, λ_M 8.3 %, Φ 25 %, σ 57 %; without the stacked bound 53 503
   boxes, Φ 31 % (the same search otherwise: a self-comparison). Met for λ_m and λ_M, not for Φ.
-  The two smaller boxes of :data:`POSE_SMALL` (rows before it) close at 10 %: 1 cm × ±5 mrad in
-  13.2 s (991 boxes), 2.5 cm × ±25 mrad in 182.9 s (28 333 boxes), measured the same day. (The row
+  The two smaller boxes of :data:`POSE_SMALL` (rows before it) closed at 10 %: 1 cm × ±5 mrad in
+  13.2 s (991 boxes), 2.5 cm × ±25 mrad in 182.9 s (28 333 boxes), measured the same day.
+  **Met** since the forms' inverse keeps the signs of ``Z L_k`` and ∂B/∂x is formed with
+  ``B (∂J/∂x J⁻¹)`` (the remainder of ∂B/∂x had been 2.6-8.7 times its linear part on the
+  boxes holding the search up): ``python benchmarks/run.py proof`` on 2026-12-25, quiet
+  machine, ``left_up_noflip`` 239 s, 52 711 boxes, λ_m within 9.9 %, λ_M 7.0 %, Φ 10 %, σ 76 %;
+  1 cm × ±5 mrad 7.1 s (809 boxes), 2.5 cm × ±25 mrad 75 s (16 625 boxes). ``worst`` (each
+  reaching branch a proof of its own, two at a time) is not met: 300 s, λ_M 18.5 %, Φ 76 %. (The row
   passes a box budget of 10⁷ so that the time limit decides: the default 20 000 boxes ended an
   earlier run at 275 s.)
 * "proof 6-DOF estimate" (:func:`_row6_scaling`): not a proof run. The ∂B/∂x enclosures of
   the second-order forms (and of the first-order balls) on small joint boxes against the true
   spread, and the box count and time a uniform refinement of the branch image's hull would take
   for Φ within 10 % on the same pose box. Measured 2026-12-25: forms c = 1.38 at 2.5 mrad, 1.46
-  at 5 mrad, 2.1 at 10 mrad (balls: about 130 times); the goal radius is reached at h ≈ 12.5 mrad,
+  at 5 mrad, 2.1 at 10 mrad (balls: about 130 times); later that day, with the inverse's signed
+  products, 1.23, 1.41 and 1.57, the goal radius at h ≈ 15 mrad, 1.9·10⁵ boxes at 4 ms: an estimate
+  of 378 s. Before: the goal radius was reached at h ≈ 12.5 mrad,
   about 5.6·10⁵ boxes at 8-17 ms each (8 on a quiet machine): 40-80 min on 2 cores for the uniform
   count, against the 300 s budget.
 

@@ -802,7 +802,7 @@ def test_forms_in_six_variables_hold_exactly_at_points(seed):
 
 def test_the_inverse_keeps_the_cancellations_of_z_times_the_linear_part():
     """``X(δ) = A(I + Σ δ_k N_k)`` with ``A`` of condition number 10³: ``Z L_k = N_k`` is small, but
-    ``|Z||L_k| = |A⁻¹||A N_k|`` is about κ times larger. The inverse's remainder is bounded with
+    ``|Z||L_k| = |A⁻¹||A N_k|`` is not (its Neumann bound exceeds 1). The inverse's remainder is bounded with
     the products ``Z L_k`` taken with their signs, so the box is enclosed (with ``|Z||L_k|`` the
     Neumann bound ``e < 1`` failed), the result holds the exact inverse at corners and random
     points (exact rationals), and the remainder, relative to ``max |A⁻¹|``, is within a factor 4

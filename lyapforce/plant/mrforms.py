@@ -59,10 +59,17 @@ a box where some value is larger, or not finite, is reported as not enclosed).
    ``X_c^{-1} = (I − R)^{-1} Y`` differs from ``Y`` by at most ``‖Y‖_∞ r/(1 − r) ≤ 2r‖Y‖_∞``
    entrywise. The inverse's coefficients (those of :meth:`lyapforce.plant.intervals.QMat.inv`)
    are computed in ball arithmetic with that ball and folded into ``ρ``; its remainder term
-   ``E³(I + E)^{-1} Y`` is bounded by ``|E|³ (I + |E| + e²/(1 − e)) |Y|`` for
+   ``E³(I + E)^{-1} Y`` is bounded by ``|E³| (I + |E| + e²/(1 − e)) |Y|`` for
    ``‖E‖_∞ ≤ e < 1`` (``(I + E)^{-1} = I − E + E²(I + E)^{-1}``, the last term at most
    ``e²/(1 − e)`` entrywise; ``e`` is the smaller of the ∞- and 1-norm bounds, either of which
-   bounds every entry). A box failing ``r ≤ 1/2`` or ``e < 1`` is
+   bounds every entry). ``E = Z(L + S)`` (``Z`` the ball of ``X_c^{-1}``, ``L`` the linear and
+   ``S`` the quadratic part with ``ρ``) is bounded entrywise by ``Σ_k |Z L_k| h_k + |Z||S|``
+   and ``E_L² = (Σ_k dq_k Z L_k)²`` by ``Σ_{k≤n} |Z L_k Z L_n (+ Z L_n Z L_k)| h_k h_n``, the
+   products taken with their signs: ``|Z||L_k|`` is several times ``|Z L_k|`` where ``X_c`` is
+   ill-conditioned (on the UR5's 6-joint boxes the norm bound ``e`` of ``E`` was 0.26 against
+   0.17, and the inverse's remainder 2.8 times larger), and the remainder of every result that
+   uses the inverse (``B``, ``∂B/∂x``) grew with it. ``|E³|`` is the smaller of ``|E²||E|``
+   and ``|E||E²|``. A box failing ``r ≤ 1/2`` or ``e < 1`` is
    reported as not enclosed (as ``arb``'s inverse raising ``ZeroDivisionError``).
 
 Exact operations need no bound: negation, transposition, selecting or zeroing rows and
@@ -530,7 +537,7 @@ class BForm:
         ZL = [Zb @ Lk for Lk in L]
         coef: list[_Ball] = [Zb] + [-(z @ Zb) for z in ZL]
         # |E_L²| ≤ Σ_k |(Z L_k)²| h_k² + Σ_{k<n} |Z L_k Z L_n + Z L_n Z L_k| h_k h_n (E_L = Σ_k dq_k Z L_k),
-        # the products with their signs, as for |ZL| below (|ZL|² was about twice as large)
+        # the products with their signs, as for |ZL| below (with |ZL|² the E³ term was twice as large)
         E2L = np.zeros_like(Y)
         for j, (k, n) in enumerate(ctx.t.pairs):
             Pj = _Ball(self.m[:, :, 1 + ctx.n + j], np.zeros_like(Y), ctx)
@@ -550,7 +557,7 @@ class BForm:
         Za = Zb.abs_upper()
         Sa = _up(qX + self.rr)  # |S| ≤ quadratic part + remainder (as absolute bounds)
         # |ZL| ≤ Σ_k |Z L_k| h_k, the products' balls taken with their signs (the cancellations
-        # of Z L_k kept: |Z||L_k| was about 5 times larger on 6-joint boxes), and |ZS| ≤ |Z||S|
+        # of Z L_k kept: with |Z||L_k| the E³ term was 4.6 times larger on a 6-joint box), and |ZS| ≤ |Z||S|
         ZLa = ZL[0].abs_upper() * ctx.mb[1]
         for k in range(1, ctx.n):
             ZLa = _up(ZLa + ZL[k].abs_upper() * ctx.mb[1 + k])

@@ -51,7 +51,7 @@ The enclosures above (first order in the jets, python-flint balls) are the refer
 ``B``'s radius is about twice the true half-spread, but ``∂B/∂x``'s about a hundred times.
 The default engine (``"batched"``) evaluates ``x``, ``J_x``, ``B`` and ``∂B/∂x`` of many boxes
 at once in second-order forms in the six joint variables (:mod:`lyapforce.plant.mrforms6`,
-:meth:`_Arm6Plant.enclose_many`), whose ``∂B/∂x`` radius is 1.4 times the true half-spread on
+:meth:`_Arm6Plant.enclose_many`), whose ``∂B/∂x`` radius is 1.2 times the true half-spread on
 the same box, and proves the root box's faces with second-order ``x`` forms; Φ is bounded by
 the covering of S⁵ where the Frobenius bound is not enough (measured bounds and times: the
 docs' theory page, "Proven 6-DOF bounds").
@@ -816,8 +816,8 @@ class _Arm6Plant:
         With ``batched``, ``x``, ``J_x``, ``B`` and ``∂B/∂x_i`` come from
         :func:`lyapforce.plant.mrforms6.forms6_batch` (second-order forms in the six joint
         variables, midpoint-radius numpy arithmetic with every rounding error bounded): on a
-        UR5 joint box of half-width 2.5 mrad the ``∂B/∂x`` enclosure's radius is 1.4 times the
-        true half-spread, against about 130 times for the first-order balls of :meth:`enclose`.
+        UR5 joint box of half-width 2.5 mrad the ``∂B/∂x`` enclosure's radius is 1.2 times the
+        true half-spread (1.4 before the inverse kept the signs of its products), against about 130 times for the first-order balls of :meth:`enclose`.
         A box whose forms fail (a value out of range, an inverse or ``cos θ > COS_THETA_MIN``
         not proved) gets no enclosure and is split (the first-order balls are wider still);
         one whose ``x`` form misses the pose box is ``"outside"``. Every enclosure holds its
