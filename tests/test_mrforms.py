@@ -806,7 +806,7 @@ def test_the_inverse_keeps_the_cancellations_of_z_times_the_linear_part():
     the products ``Z L_k`` taken with their signs, so the box is enclosed (with ``|Z||L_k|`` the
     Neumann bound ``e < 1`` failed), the result holds the exact inverse at corners and random
     points (exact rationals), and the remainder, relative to ``max |A⁻¹|``, is within a factor 4
-    of the one for ``A = I`` (measured 2.7: it does not grow like κ)."""
+    of the one for ``A = I`` (measured 2.6: it does not grow like κ)."""
     rng = np.random.default_rng(31)
     U, _ = np.linalg.qr(rng.standard_normal((6, 6)))
     V, _ = np.linalg.qr(rng.standard_normal((6, 6)))
@@ -824,7 +824,7 @@ def test_the_inverse_keeps_the_cancellations_of_z_times_the_linear_part():
         assert ctx.ok[0]
         old_e = np.abs(np.linalg.inv(A)) @ sum(np.abs(A @ Nk[k]) * 0.01 for k in range(6))
         if A[0, 1] != 0.0:
-            assert np.abs(old_e).sum(axis=1).max() > 1.0  # the bound without the signs fails here
+            assert min(old_e.sum(axis=0).max(), old_e.sum(axis=1).max()) > 1.0  # without the signs: fails
         for dq in _dq_points_n(h, 0, rng, 2):
             _assert_holds_n(Z, 0, dq, _inv_exact_n(_members_n(X, 0, dq, rng)))
         rel.append(float(Z.rr[:, :, 0].max() / np.abs(np.linalg.inv(A)).max()))

@@ -210,6 +210,42 @@ class TestInterrupts:
         assert "KeyboardInterrupt" not in r.stderr  # the noted interrupt is quiet …
         assert "ValueError: not an interrupt" in r.stderr  # … any other exception still shows
 
+    def test_the_quiet_hooks_chain_through_another_librarys_hook_once(self) -> None:
+        """Our hook, then a library's hook that calls the one before it, then ``noted()``'s: an
+        unraisable ValueError goes down the chain once (each quiet hook remembers its own
+        predecessor; one shared slot made the chain loop), and the block puts the library's
+        hook back."""
+        import gc
+
+        from lyapforce.runtime import interrupt as _int
+
+        got: list[str] = []
+        lib_calls: list[int] = []
+
+        class Boom:
+            def __del__(self) -> None:
+                raise ValueError("from a finaliser")
+
+        saved = sys.unraisablehook
+        try:
+            sys.unraisablehook = lambda u: got.append(type(u.exc_value).__name__)
+            assert _int._install_quiet_hook() is not None
+            before_lib = sys.unraisablehook
+
+            def lib(u: object) -> None:
+                lib_calls.append(1)
+                before_lib(u)
+
+            sys.unraisablehook = lib
+            with _int.noted():
+                assert sys.unraisablehook is not lib  # a quiet hook in front of the library's
+                Boom()
+                gc.collect()
+            assert sys.unraisablehook is lib
+        finally:
+            sys.unraisablehook = saved
+        assert got == ["ValueError"] and lib_calls == [1]
+
     def test_without_the_note_python_prints_the_dropped_interrupt(self) -> None:
         """The other side: outside :func:`noted` the callback's interrupt is printed as before
         (so the test above sees the hook's effect, not a Python that never prints)."""

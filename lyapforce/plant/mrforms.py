@@ -59,7 +59,7 @@ a box where some value is larger, or not finite, is reported as not enclosed).
    ``X_c^{-1} = (I − R)^{-1} Y`` differs from ``Y`` by at most ``‖Y‖_∞ r/(1 − r) ≤ 2r‖Y‖_∞``
    entrywise. The inverse's coefficients (those of :meth:`lyapforce.plant.intervals.QMat.inv`)
    are computed in ball arithmetic with that ball and folded into ``ρ``; its remainder term
-   ``E³(I + E)^{-1} Y`` is bounded by ``|E³| (I + |E| + e²/(1 − e)) |Y|`` for
+   ``E³(I + E)^{-1} Z`` (``Z`` the ball ``Y ± ε``) is bounded by ``|E³| (I + |E| + e²/(1 − e)) |Z|`` for
    ``‖E‖_∞ ≤ e < 1`` (``(I + E)^{-1} = I − E + E²(I + E)^{-1}``, the last term at most
    ``e²/(1 − e)`` entrywise; ``e`` is the smaller of the ∞- and 1-norm bounds, either of which
    bounds every entry). ``E = Z(L + S)`` (``Z`` the ball of ``X_c^{-1}``, ``L`` the linear and
@@ -68,8 +68,8 @@ a box where some value is larger, or not finite, is reported as not enclosed).
    products taken with their signs: ``|Z||L_k|`` is several times ``|Z L_k|`` where ``X_c`` is
    ill-conditioned (on the UR5's 6-joint boxes the norm bound ``e`` of ``E`` was 0.26 against
    0.17, and the inverse's remainder 2.8 times larger), and the remainder of every result that
-   uses the inverse (``B``, ``∂B/∂x``) grew with it. ``|E³|`` is the smaller of ``|E²||E|``
-   and ``|E||E²|``. A box failing ``r ≤ 1/2`` or ``e < 1`` is
+   uses the inverse (``B``, ``∂B/∂x``) grew with it. ``|E³|`` is bounded by the smaller of the
+   bounds ``|E²||E|`` and ``|E||E²|``. A box failing ``r ≤ 1/2`` or ``e < 1`` is
    reported as not enclosed (as ``arb``'s inverse raising ``ZeroDivisionError``).
 
 Exact operations need no bound: negation, transposition, selecting or zeroing rows and
@@ -214,7 +214,7 @@ class Ctx:
         self.mb = mb
         self.half = mb[t.diag] * 0.5
         self.ok = np.all(np.isfinite(h), axis=0) & np.all(h <= BIG, axis=0)
-        self.inv_e = np.zeros(self.N)  # the largest ‖E‖∞ of an inverse (a box fails from 1 on)
+        self.inv_e = np.zeros(self.N)  # the largest norm bound e of an inverse's E (a box fails from 1 on)
 
     def check(self, *arrays: np.ndarray) -> None:
         for a in arrays:
@@ -260,7 +260,7 @@ def _mm_gen_einsum(A: np.ndarray, B: np.ndarray, matmul: bool) -> np.ndarray:
 
     Each entry is still an inner product over the inner dimension, summed in some order: the
     rounding bounds of the callers hold for any order (the 3-joint forms keep :func:`_mm`'s
-    term-by-term sums, so that their proofs stay bit for bit as shipped).
+    term-by-term sums, the order their proofs were shipped with).
     """
     return np.einsum("ik...,kj...->ij...", A, B) if matmul else A * B
 
@@ -575,10 +575,10 @@ class BForm:
         inv_b = _up(eye + Ea + f[None, None, :])
         t1 = _mm(_mm(Za, self.rr), Za)
         # Z(LZS + SZL + SZS)Z = ((ZL)(ZS) + (ZS)(ZL) + (ZS)(ZS))Z
-        mid = _mm(ZLa, ZSa) + _mm(ZSa, ZLa) + _mm(ZSa, ZSa)
-        t2 = _mm(_up(mid), Za)
+        mid = _up(_mm(ZLa, ZSa) + _mm(ZSa, ZLa) + _mm(ZSa, ZSa))
+        t2 = _mm(mid, Za)
         # |E³| ≤ |E²||E| and |E||E²|, |E²| ≤ |E_L²| + |ZL||ZS| + |ZS||ZL| + |ZS|²
-        E2 = _up(E2L + _up(_mm(ZLa, ZSa) + _mm(ZSa, ZLa) + _mm(ZSa, ZSa)))
+        E2 = _up(E2L + mid)
         E3 = np.minimum(_up(_mm(E2, Ea)), _up(_mm(Ea, E2)))
         t3 = _mm(_mm(E3, inv_b), Za)
         rr = _up(_up(t1) + _up(t2) + _up(t3))

@@ -408,8 +408,10 @@ def _forms6(ev, qc: np.ndarray, h: np.ndarray, R0t: arb_mat, L: float, full: boo
             dJ = dJ + a[k].times(dJx[k])
             dMx = dMx + a[k].times(dM[k])
         # B (∂J_x/∂x_i J_x⁻¹): B's remainder then meets |∂J_x/∂x_i J_x⁻¹| (with its cancellations)
-        # rather than |∂J_x/∂x_i||J_x⁻¹|; on the benchmark box's worst boxes that halves the
-        # remainder of ∂B/∂x (Kf's norm is about 3 times ∂B/∂x's: its antisymmetric part cancels)
+        # rather than |∂J_x/∂x_i||J_x⁻¹|, and J_x⁻¹'s meets |B||∂J_x/∂x_i| rather than |B ∂J_x/∂x_i|
+        # (a trade: B's remainder is the larger one); on one of the benchmark box's worst boxes
+        # that halved the remainder of ∂B/∂x_1, 0.54 → 0.27 of its norm (Kf's norm is about 3
+        # times ∂B/∂x's: its antisymmetric part cancels)
         Kf = B @ (dJ @ Jxinv)
         D.append((Jit @ dMx) @ Jxinv - Kf - Kf.T())
     return {"ctx": ctx, "x": x, "x_ok": x_ok, "phi": phi, "J": _vstack(Jv, Jw), "Jx": Jx, "M": M, "B": B, "Jxinv": Jxinv,

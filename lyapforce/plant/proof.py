@@ -512,7 +512,7 @@ def _operational(J: arb_mat, M: arb_mat, dJ, dM) -> tuple[arb_mat, arb_mat, tupl
         a0, a1, a2 = Jinv[0, i], Jinv[1, i], Jinv[2, i]  # each entry (and its form's parts) once
         dJx = dJ[0] * a0 + dJ[1] * a1 + dJ[2] * a2
         dMx = dM[0] * a0 + dM[1] * a1 + dM[2] * a2
-        K = B * (dJx * Jinv)  # B's enclosure meets the product ∂J/∂x_i J⁻¹ (tighter than B ∂J/∂x_i first)
+        K = B * (dJx * Jinv)  # B's enclosure meets the product ∂J/∂x_i J⁻¹ (see mrforms6._forms6)
         D.append(Jit * dMx * Jinv - K - K.transpose())
     return Jinv, B, tuple(D)
 
@@ -784,6 +784,9 @@ class _ChainPlant:
 
     #: A box whose batched inverse of J failed with ``‖E‖ ≥`` this is not retried in arb (whose
     #: interval inverse then also fails, measured), unless σ_min(J) at its centre is small.
+    #: (Measured with the former bound of ``E``, ``|Z||L|``; the signed ``|Z L_k|`` gives a smaller
+    #: e, so a few more failed boxes are retried in arb. Not re-measured; the default-box
+    #: benchmark row took 2.97 s afterwards.)
     _RETRY_E = 1.5
 
     def _enclose_failed(self, be: mrforms.BatchEnclosures, n: int, lo: np.ndarray, hi: np.ndarray

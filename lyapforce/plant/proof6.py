@@ -431,7 +431,7 @@ class PoseEvaluator:
             Jit = Ji.transpose()
             Bq = []
             for k in range(n):
-                K = B * (dJx[k] * Ji)  # B's ball meets the product ∂J_x/∂q_k J_x⁻¹ (tighter)
+                K = B * (dJx[k] * Ji)  # grouped as in mrforms6._forms6
                 Bq.append(Jit * dM[k] * Ji - K - K.transpose())
             B = _intersect(B, _mean_value(B_c, Bq, steps))
         # ∂B/∂x_i = Σ_k ∂B/∂q_k ∂q_k/∂x_i (the chain rule; (∂q/∂x) = J_x⁻¹)
@@ -817,7 +817,7 @@ class _Arm6Plant:
         :func:`lyapforce.plant.mrforms6.forms6_batch` (second-order forms in the six joint
         variables, midpoint-radius numpy arithmetic with every rounding error bounded): on a
         UR5 joint box of half-width 2.5 mrad the ``∂B/∂x`` enclosure's radius is 1.2 times the
-        true half-spread (1.4 before the inverse kept the signs of its products), against about 130 times for the first-order balls of :meth:`enclose`.
+        true half-spread (1.4 before the inverse kept the signs of its products and ∂B/∂x was regrouped), against about 130 times for the first-order balls of :meth:`enclose`.
         A box whose forms fail (a value out of range, an inverse or ``cos θ > COS_THETA_MIN``
         not proved) gets no enclosure and is split (the first-order balls are wider still);
         one whose ``x`` form misses the pose box is ``"outside"``. Every enclosure holds its

@@ -44,23 +44,33 @@ def _term_handler(signum: int, frame: Any) -> None:
     raise Terminated
 
 
-def _quiet_unraisable(unraisable: Any) -> None:
-    """``sys.unraisablehook``: a noted interrupt dropped in a callback is not printed."""
-    if isinstance(unraisable.exc_value, KeyboardInterrupt) and (_SEEN.is_set() or _TERM.is_set()):
-        return  # the flag is set: check() and the command line's wrapper end the command
-    _PREVIOUS_HOOK[0](unraisable)
+def _quiet_hook(previous: Any) -> Any:
+    """A ``sys.unraisablehook`` that drops a noted interrupt and hands the rest to ``previous``."""
+
+    def hook(unraisable: Any) -> None:
+        try:
+            quiet = isinstance(unraisable.exc_value, KeyboardInterrupt) and (_SEEN.is_set() or _TERM.is_set())
+        except Exception:  # noqa: BLE001 - at interpreter shutdown the module's state may be gone
+            quiet = False
+        if quiet:
+            return  # the flag is set: check() and the command line's wrapper end the command
+        (previous if callable(previous) else sys.__unraisablehook__)(unraisable)
+
+    hook._lyapforce_quiet = True  # type: ignore[attr-defined]
+    return hook
 
 
-_PREVIOUS_HOOK: list[Any] = [sys.__unraisablehook__]
+def _install_quiet_hook() -> Any | None:
+    """Put a quiet hook in front of the current one (each installation remembers its own
+    predecessor, so a chain through other libraries' hooks cannot loop); return the hook it
+    installed, or None when one of ours is already in place."""
+    if getattr(sys.unraisablehook, "_lyapforce_quiet", False):
+        return None
+    sys.unraisablehook = hook = _quiet_hook(sys.unraisablehook)
+    return hook
 
 
-def _install_quiet_hook() -> Any:
-    """Put :func:`_quiet_unraisable` in place; return the hook it replaced."""
-    old = sys.unraisablehook
-    if old is not _quiet_unraisable:
-        _PREVIOUS_HOOK[0] = old
-        sys.unraisablehook = _quiet_unraisable
-    return old
+_TERM_CAUGHT = [False]  # catch_sigterm() ran: a quiet hook stays in place for the process
 
 
 def catch_sigterm() -> None:
@@ -71,6 +81,7 @@ def catch_sigterm() -> None:
     if (threading.current_thread() is threading.main_thread()
             and signal.getsignal(signal.SIGTERM) in (signal.SIG_DFL, None)):
         signal.signal(signal.SIGTERM, _term_handler)
+        _TERM_CAUGHT[0] = True
         _install_quiet_hook()
 
 
@@ -113,12 +124,16 @@ def noted() -> Iterator[None]:
     _SEEN.clear()
     _FIRST.clear()
     old = signal.signal(signal.SIGINT, _handler)
-    old_hook = _install_quiet_hook()
+    previous_hook = sys.unraisablehook
+    ours = _install_quiet_hook()
     try:
         yield
     finally:
         signal.signal(signal.SIGINT, old)
-        sys.unraisablehook = old_hook
+        if ours is not None and sys.unraisablehook is ours and not _TERM_CAUGHT[0]:
+            # only our own (a hook set inside the block stays), and not once catch_sigterm()
+            # has run inside the block (the process keeps the quiet hook for Terminated)
+            sys.unraisablehook = previous_hook
         _SEEN.clear()  # a later block (or a library call outside one) starts afresh
 
 
