@@ -37,10 +37,12 @@ Rows:
   boxes, Φ 31 % (the same search otherwise: a self-comparison). Met for λ_m and λ_M, not for Φ.
   The two smaller boxes of :data:`POSE_SMALL` (rows before it) closed at 10 %: 1 cm × ±5 mrad in
   13.2 s (991 boxes), 2.5 cm × ±25 mrad in 182.9 s (28 333 boxes), measured the same day.
-  **Met** since the forms' inverse keeps the signs of ``Z L_k`` and ∂B/∂x is formed with
+  At the edge since the forms' inverse keeps the signs of ``Z L_k`` and ∂B/∂x is formed with
   ``B (∂J/∂x J⁻¹)`` (the remainder of ∂B/∂x had been 2.6-8.7 times its linear part on the
   boxes holding the search up): ``python benchmarks/run.py proof`` on 2026-12-25, quiet
-  machine, ``left_up_noflip`` 239 s, 52 711 boxes, λ_m within 9.9 %, λ_M 7.0 %, Φ 10 %, σ 76 %;
+  machine, ``left_up_noflip`` met in 239 s, 52 711 boxes, λ_m within 9.9 %, λ_M 7.0 %, Φ 10 %,
+  σ 76 %; the same row an hour later, the host slower (6.5 ms a box against 4.5), not met:
+  300 s, 46 079 boxes, Φ 10.5 %;
   1 cm × ±5 mrad 7.1 s (809 boxes), 2.5 cm × ±25 mrad 75 s (16 625 boxes). ``worst`` (each
   reaching branch a proof of its own, two at a time) is not met: 300 s, λ_M 18.5 %, Φ 76 %. (The row
   passes a box budget of 10⁷ so that the time limit decides: the default 20 000 boxes ended an
