@@ -1407,15 +1407,16 @@ def _bound_box_rest(s: _Search, b: _Box) -> bool:
     target = att.phi * (1.0 + tol) if att.phi > 0 else 0.0
     if b.phi <= target or not att.known or b.sigma <= 0.0:
         return True
-    if max(
-        (att.lam_min - b.lam_min) / att.lam_min,
-        (b.lam_max - att.lam_max) / att.lam_max,
-        (att.sigma - b.sigma) / att.sigma,
-    ) > tol:
-        # (σ's gap counts here though the search does not refine for it (_excess): on the
-        # 6-DOF benchmark box, where σ_min(J_x)'s bound stays loose, that keeps the S⁵
-        # covering from every box, and letting it run cost more than it gained — measured
-        # 2026-12-25: 38 399 boxes in 300 s, Φ within 39 %, against 51 199 and 25 % without)
+    # The covering pays off only on a box that is not split for λ anyway. For three joints σ's
+    # gap counts here too (the shipped 3-joint proofs were made so). For six it does not: the
+    # search does not refine for σ (_excess), σ_min(J_x)'s bound stays loose on the benchmark
+    # box (76 %), and with the forms' tighter remainders the covering now closes the boxes near
+    # Φ's maximum that the stacked bound's 6-15 % overestimate kept splitting — measured
+    # 2026-12-25, back to back: 21 297 boxes in 227 s against 52 711 in 302 s with σ counted
+    # (before the tighter remainders it was the other way round: 38 399 boxes in
+    # 300 s, Φ 39 %, against 51 199 and 25 %).
+    sigma_gap = (att.sigma - b.sigma) / att.sigma if len(enc.D) == 3 else -math.inf
+    if max((att.lam_min - b.lam_min) / att.lam_min, (b.lam_max - att.lam_max) / att.lam_max, sigma_gap) > tol:
         return True
     guide = _attain_phi(s, b)
     if not math.isfinite(guide):
