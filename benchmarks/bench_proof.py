@@ -43,7 +43,8 @@ Rows:
   machine, ``left_up_noflip`` met in 239 s, 52 711 boxes, λ_m within 9.9 %, λ_M 7.0 %, Φ 10 %,
   σ 76 %; the same row an hour later, the host slower (6.5 ms a box against 4.5), not met:
   300 s, 46 079 boxes, Φ 10.5 %; with the S⁵ covering no longer held back by σ_min(J_x)'s gap
-  (six joints), back to back on that host: 227 s, 21 297 boxes, against 302 s, 52 711 boxes;
+  (six joints), back to back on that host: 227 s, 21 297 boxes, against 302 s, 52 711 boxes
+  (this row, run again half an hour later: met, 271 s, 21 297 boxes);
   1 cm × ±5 mrad 7.1 s (809 boxes), 2.5 cm × ±25 mrad 75 s (16 625 boxes). ``worst`` (each
   reaching branch a proof of its own, two at a time) is not met: 300 s, λ_M 18.5 %, Φ 76 %. (The row
   passes a box budget of 10⁷ so that the time limit decides: the default 20 000 boxes ended an
